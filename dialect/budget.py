@@ -1,0 +1,208 @@
+"""Link-budget arithmetic from frames actually packed.
+
+How many boats share one 9.6 kbps half-duplex channel depends on the bytes each full sample
+costs on the air. Rather than type those numbers in, this module packs a realistic run of
+samples (a boat at survey speed with the simulated sensors' noise) through each encoding and
+counts the bytes of the real frames, so MAVLink 2's trailing-zero truncation, the batch
+codec's adaptive widths and signing are all accounted for exactly.
+
+Encodings: ``standard`` (GLOBAL_POSITION_INT + ATTITUDE + SCALED_IMU), ``high_latency2``,
+``oceano_sample`` (one OCEANO_SAMPLE per sample) and ``oceano_batch`` (OCEANO_SAMPLE_BATCH).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._generated import oceano as mav
+from .errors import DialectRangeError
+from .messages import SampleBatch, Valid, VesselSample
+from .stream import Encoder
+
+BITS_PER_BYTE_8N1 = 10
+BENCH_KEY = bytes(range(32))
+HIGH_LATENCY2_MISSING = ("vx", "vy", "ax", "ay", "yaw_rate")
+"""What HIGH_LATENCY2 cannot carry of a sample (it has ground speed, not velocity components;
+its heading has 2 degree steps)."""
+
+# A representative origin (Aalborg, the Limfjord) for the geodetic fields of standard messages.
+_LAT0_DEG, _LON0_DEG = 57.05, 9.92
+_M_PER_DEG_LAT = 111_320.0
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    """Parameters of a budget: channel, telemetry rate and what must stay free."""
+
+    baud: int = 9600
+    rate_hz: float = 5.0
+    batch_len: int = 5
+    uplink_reserve: float = 0.15
+    heartbeat_hz: float = 1.0
+    signed: bool = False
+
+    def __post_init__(self) -> None:
+        for name, value, ok, allowed in (
+            ("baud", self.baud, self.baud > 0, "> 0"),
+            ("rate_hz", self.rate_hz, self.rate_hz > 0 and math.isfinite(self.rate_hz), "> 0"),
+            ("batch_len", self.batch_len, 1 <= self.batch_len <= 255, "1 to 255"),
+            ("uplink_reserve", self.uplink_reserve, 0 <= self.uplink_reserve < 1, "in [0, 1)"),
+            ("heartbeat_hz", self.heartbeat_hz, self.heartbeat_hz >= 0, ">= 0"),
+        ):
+            if not ok:
+                raise DialectRangeError(name, value, allowed)
+
+    @property
+    def bytes_per_s(self) -> float:
+        """Channel capacity with 8N1 framing (10 bits on the air per byte)."""
+        return self.baud / BITS_PER_BYTE_8N1
+
+
+@dataclass(frozen=True)
+class EncodingBudget:
+    """Cost of one encoding on the channel."""
+
+    name: str
+    description: str
+    bytes_per_sample: float
+    bytes_per_boat_s: float
+    airtime_share: float
+    max_boats: int
+    missing: tuple[str, ...] = ()
+
+
+def realistic_samples(n: int = 200, rate_hz: float = 5.0, seed: int = 7) -> list[VesselSample]:
+    """A boat at 2 m/s on a gently curving course with the simulated sensors' noise.
+
+    Sensor noise (1 sigma): GNSS position 0.5 m, GNSS velocity 0.05 m/s, accelerations
+    0.05 m/s^2, compass 0.02 rad, gyro 0.005 rad/s; timestamps jitter by a few ms.
+    """
+    rng = np.random.default_rng(seed)
+    dt = 1.0 / rate_hz
+    t = np.arange(n) * dt
+    yaw_rate = 0.05 * np.sin(2 * np.pi * t / 60.0)
+    heading = 0.4 + np.cumsum(yaw_rate) * dt
+    speed = 2.0
+    x = 350.0 + np.cumsum(speed * np.cos(heading)) * dt
+    y = -120.0 + np.cumsum(speed * np.sin(heading)) * dt
+    ax_body = np.zeros(n)
+    ay_body = speed * yaw_rate  # centripetal, to port when turning left
+    noisy = (
+        x + rng.normal(0, 0.5, n), y + rng.normal(0, 0.5, n),
+        speed * np.cos(heading) + rng.normal(0, 0.05, n), speed * np.sin(heading) + rng.normal(0, 0.05, n),
+        ax_body + rng.normal(0, 0.05, n), ay_body + rng.normal(0, 0.05, n),
+        np.angle(np.exp(1j * (heading + rng.normal(0, 0.02, n)))), yaw_rate + rng.normal(0, 0.005, n),
+    )
+    times = np.round(1_000_000 + t * 1000 + rng.integers(-3, 4, n)).astype(int)
+    return [VesselSample(int(times[k]), *(float(v[k]) for v in noisy), valid=Valid.ALL) for k in range(n)]
+
+
+def _standard_frames(enc: Encoder, s: VesselSample) -> list[bytes]:
+    lat = _LAT0_DEG + s.y_m / _M_PER_DEG_LAT
+    lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
+    compass = (math.pi / 2 - s.heading_rad) % (2 * math.pi)  # NED yaw, clockwise from north
+    gpi = mav.MAVLink_global_position_int_message(
+        s.time_boot_ms, round(lat * 1e7), round(lon * 1e7), 43_000, 150, round(s.vy_mps * 100),
+        round(s.vx_mps * 100), 2, round(math.degrees(compass) * 100) % 36000)
+    att = mav.MAVLink_attitude_message(s.time_boot_ms, 0.021, -0.013, compass - math.pi, 0.004, -0.002,
+                                      -s.yaw_rate_radps)
+    imu = mav.MAVLink_scaled_imu_message(
+        s.time_boot_ms, round(s.ax_body_mps2 / 9.80665 * 1000), round(-s.ay_body_mps2 / 9.80665 * 1000), -1003,
+        3, -1, round(-s.yaw_rate_radps * 1000), 212, -37, 418, 1850)
+    return [enc.encode(m) for m in (gpi, att, imu)]
+
+
+def _high_latency2_frame(enc: Encoder, s: VesselSample) -> bytes:
+    lat = _LAT0_DEG + s.y_m / _M_PER_DEG_LAT
+    lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
+    compass_deg = math.degrees((math.pi / 2 - s.heading_rad) % (2 * math.pi))
+    msg = mav.MAVLink_high_latency2_message(
+        s.time_boot_ms, mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 10, round(lat * 1e7),
+        round(lon * 1e7), 43, 0, int(compass_deg / 2) % 180, int(compass_deg / 2) % 180, 12, 40, 0, 0,
+        round(math.hypot(s.vx_mps, s.vy_mps) * 5), 3, 12, 8, 12, 9, 0, 78, 4, 0, 0, 0, 0)
+    return enc.encode(msg)
+
+
+def _heartbeat_bytes(enc: Encoder) -> int:
+    hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                       mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_SAFETY_ARMED,
+                                       10, mav.MAV_STATE_ACTIVE, 3)
+    return len(enc.encode(hb))
+
+
+def measure(params: LinkParams = LinkParams(), samples: list[VesselSample] | None = None) -> list[EncodingBudget]:
+    """Budget of every encoding, from frames packed from ``samples`` (default: a realistic run)."""
+    if samples is None:
+        samples = realistic_samples(rate_hz=params.rate_hz)
+    key = BENCH_KEY if params.signed else None
+    enc = Encoder(1, mav.MAV_COMP_ID_AUTOPILOT1, signing_key=key)
+    hb_per_s = _heartbeat_bytes(enc) * params.heartbeat_hz
+    n = len(samples) - len(samples) % params.batch_len
+    per_sample = {
+        "standard": sum(len(b) for s in samples for b in _standard_frames(enc, s)) / len(samples),
+        "high_latency2": sum(len(_high_latency2_frame(enc, s)) for s in samples) / len(samples),
+        "oceano_sample": sum(len(enc.encode(s)) for s in samples) / len(samples),
+        "oceano_batch": sum(
+            len(enc.encode(SampleBatch(tuple(samples[i:i + params.batch_len]))))
+            for i in range(0, n, params.batch_len)
+        ) / n,
+    }
+    descriptions = {
+        "standard": "GLOBAL_POSITION_INT + ATTITUDE + SCALED_IMU",
+        "high_latency2": "HIGH_LATENCY2 (lacks " + ", ".join(HIGH_LATENCY2_MISSING) + ")",
+        "oceano_sample": "OCEANO_SAMPLE",
+        "oceano_batch": f"OCEANO_SAMPLE_BATCH of {params.batch_len}",
+    }
+    usable = (1.0 - params.uplink_reserve) * params.bytes_per_s
+    out = []
+    for name, bps in per_sample.items():
+        per_boat = params.rate_hz * bps + hb_per_s
+        out.append(EncodingBudget(
+            name, descriptions[name], bps, per_boat, per_boat / params.bytes_per_s, int(usable // per_boat),
+            HIGH_LATENCY2_MISSING if name == "high_latency2" else (),
+        ))
+    return out
+
+
+def to_json(params: LinkParams, budgets: list[EncodingBudget]) -> dict:
+    """One JSON-ready object: the link parameters and, per encoding, its figures."""
+    return {
+        "link": {
+            "baud": params.baud, "bytes_per_s": params.bytes_per_s, "rate_hz": params.rate_hz,
+            "batch_len": params.batch_len, "uplink_reserve": params.uplink_reserve,
+            "heartbeat_hz": params.heartbeat_hz, "signed": params.signed,
+        },
+        "encodings": {
+            b.name: {
+                "description": b.description, "bytes_per_sample": round(b.bytes_per_sample, 2),
+                "bytes_per_boat_s": round(b.bytes_per_boat_s, 2), "airtime_share": round(b.airtime_share, 4),
+                "max_boats": b.max_boats, "missing": list(b.missing),
+            }
+            for b in budgets
+        },
+    }
+
+
+def format_table(params: LinkParams, budgets: list[EncodingBudget], ratio_to: str | None = None) -> str:
+    """A plain-text table; with ``ratio_to``, a column of bytes per sample relative to it."""
+    ref = next((b for b in budgets if b.name == ratio_to), None)
+    head = (f"link {params.baud} baud 8N1 = {params.bytes_per_s:.0f} B/s, {params.rate_hz:g} Hz per boat, "
+            f"1 Hz HEARTBEAT, {params.uplink_reserve:.0%} uplink reserve, "
+            f"{'signed' if params.signed else 'unsigned'}")
+    cols = f"{'encoding':<15} {'B/sample':>9} {'B/s/boat':>9} {'airtime':>8} {'max boats':>9}"
+    if ref:
+        cols += f" {'vs ' + ref.name:>14}"
+    lines = [head, cols, "-" * len(cols)]
+    for b in budgets:
+        line = (f"{b.name:<15} {b.bytes_per_sample:>9.2f} {b.bytes_per_boat_s:>9.1f} {b.airtime_share:>8.1%} "
+                f"{b.max_boats:>9d}")
+        if ref:
+            line += f" {b.bytes_per_sample / ref.bytes_per_sample:>14.3f}"
+        lines.append(line)
+    for b in budgets:
+        if b.missing:
+            lines.append(f"note: {b.name} cannot carry {', '.join(b.missing)}")
+    return "\n".join(lines)

@@ -1,0 +1,442 @@
+"""Typed, immutable vessel samples and uplink commands, and their MAVLink messages.
+
+These are what the rest of Oceano handles; MAVLink message objects appear only at the edge
+(:meth:`to_mavlink` / :func:`from_mavlink`). Units are SI and frames explicit: positions local
+ENU metres from the mission origin, headings ENU yaw in radians (counter-clockwise from east),
+accelerations in the body frame (x forward, y to port).
+
+NaN and validity: a measurement whose validity bit is clear is not encoded (it costs nothing
+in a batch) and decodes as NaN. A set bit with a non-finite or out-of-range value is refused
+with :class:`~dialect.errors.DialectRangeError`; :meth:`VesselSample.from_readings` clears the
+bit of every non-finite reading for a caller that has NaN for "no reading".
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import codec
+from ._generated import oceano as mav
+from .errors import DialectDecodeError, DialectRangeError
+
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = mav.MAV_COMP_ID_MISSIONPLANNER
+VESSEL_COMPONENT_ID = mav.MAV_COMP_ID_AUTOPILOT1
+
+
+class Valid(enum.IntFlag):
+    """Validity bits of a sample (``OCEANO_VALID``), in measurement order."""
+
+    X = mav.OCEANO_VALID_X
+    Y = mav.OCEANO_VALID_Y
+    VX = mav.OCEANO_VALID_VX
+    VY = mav.OCEANO_VALID_VY
+    AX = mav.OCEANO_VALID_AX
+    AY = mav.OCEANO_VALID_AY
+    HEADING = mav.OCEANO_VALID_HEADING
+    YAW_RATE = mav.OCEANO_VALID_YAW_RATE
+    ALL = 0xFF
+    NONE = 0
+
+
+class Result(enum.IntEnum):
+    """``OCEANO_RESULT``: the answer to an uplink message."""
+
+    ACCEPTED = mav.OCEANO_RESULT_ACCEPTED
+    GAP = mav.OCEANO_RESULT_GAP
+    UNKNOWN_PATH = mav.OCEANO_RESULT_UNKNOWN_PATH
+    INVALID = mav.OCEANO_RESULT_INVALID
+    FULL = mav.OCEANO_RESULT_FULL
+    DENIED = mav.OCEANO_RESULT_DENIED
+
+
+class GuidanceMode(enum.IntEnum):
+    """``OCEANO_GUIDANCE_MODE``."""
+
+    PATH = mav.OCEANO_GUIDANCE_MODE_PATH
+    DIRECT = mav.OCEANO_GUIDANCE_MODE_DIRECT
+    HOLD = mav.OCEANO_GUIDANCE_MODE_HOLD
+
+
+WINDOW_LAST = mav.OCEANO_WINDOW_FLAGS_LAST
+WINDOW_NEW_PATH = mav.OCEANO_WINDOW_FLAGS_NEW_PATH
+
+
+def _check_int(name: str, value: int, lo: int, hi: int) -> int:
+    if not isinstance(value, (int, np.integer)) or not lo <= value <= hi:
+        raise DialectRangeError(name, value, f"an integer in [{lo}, {hi}]")
+    return int(value)
+
+
+def _quantize_int(name: str, value: float, step: float, lo: int, hi: int) -> int:
+    if not math.isfinite(value):
+        raise DialectRangeError(name, value, "a finite number")
+    q = math.floor(value / step + 0.5)
+    if not lo <= q <= hi:
+        raise DialectRangeError(name, value, f"[{lo * step:.6g}, {hi * step:.6g}] in steps of {step:.6g}")
+    return q
+
+
+@dataclass(frozen=True, slots=True)
+class VesselSample:
+    """One measurement set of a vessel.
+
+    Attributes
+    ----------
+    time_boot_ms : int
+        Sample time, ms since the vessel booted (uint32).
+    x_m, y_m : float
+        Position, local ENU, metres from the mission origin.
+    vx_mps, vy_mps : float
+        Velocity over ground, local ENU, m/s.
+    ax_body_mps2, ay_body_mps2 : float
+        Acceleration in the body frame (forward, to port), m/s^2.
+    heading_rad : float
+        ENU yaw, radians in (-pi, pi].
+    yaw_rate_radps : float
+        Yaw rate, rad/s, counter-clockwise positive.
+    valid : int
+        :class:`Valid` bits: which measurements are real readings.
+    """
+
+    time_boot_ms: int
+    x_m: float = math.nan
+    y_m: float = math.nan
+    vx_mps: float = math.nan
+    vy_mps: float = math.nan
+    ax_body_mps2: float = math.nan
+    ay_body_mps2: float = math.nan
+    heading_rad: float = math.nan
+    yaw_rate_radps: float = math.nan
+    valid: int = Valid.NONE
+
+    @classmethod
+    def from_readings(cls, time_boot_ms: int, values: Sequence[float], valid: int = Valid.ALL) -> VesselSample:
+        """Sample from eight readings in :data:`codec.FIELD_NAMES` order; NaN/inf clear their bit."""
+        if len(values) != len(codec.SAMPLE_FIELDS):
+            raise DialectRangeError("values", len(values), f"exactly {len(codec.SAMPLE_FIELDS)} readings")
+        bits = int(valid)
+        for i, v in enumerate(values):
+            if not math.isfinite(v):
+                bits &= ~(1 << i)
+        return cls(time_boot_ms, *(float(v) for v in values), valid=bits)
+
+    @property
+    def t_s(self) -> float:
+        """Sample time, seconds since the vessel booted."""
+        return self.time_boot_ms * 1e-3
+
+    @property
+    def values(self) -> tuple[float, ...]:
+        """The eight measurements in wire order (NaN where invalid after decoding)."""
+        return (self.x_m, self.y_m, self.vx_mps, self.vy_mps, self.ax_body_mps2, self.ay_body_mps2,
+                self.heading_rad, self.yaw_rate_radps)
+
+    def counts(self) -> tuple[int, ...]:
+        """Fixed-point counts; raises :class:`DialectRangeError` for a bad valid value."""
+        _check_int("time_boot_ms", self.time_boot_ms, 0, codec.UINT32_MAX)
+        return codec.quantize_sample(self.values, int(self.valid))
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_sample_message:
+        return mav.MAVLink_oceano_sample_message(self.time_boot_ms, codec.pack_state(self.counts(), int(self.valid)))
+
+    @classmethod
+    def from_counts(cls, time_boot_ms: int, counts: tuple[int, ...], valid: int) -> VesselSample:
+        return cls(time_boot_ms, *codec.dequantize_sample(counts, valid), valid=valid)
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_sample_message) -> VesselSample:
+        counts, valid = codec.unpack_state(bytes(msg.state))
+        return cls.from_counts(msg.time_boot_ms, counts, valid)
+
+
+@dataclass(frozen=True, slots=True)
+class SampleBatch:
+    """Consecutive samples of one vessel, sent in one ``OCEANO_SAMPLE_BATCH`` frame."""
+
+    samples: tuple[VesselSample, ...]
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_sample_batch_message:
+        n = len(self.samples)
+        if not 1 <= n <= 255:
+            raise DialectRangeError("samples", n, "1 to 255 samples per batch")
+        counts = [s.counts() for s in self.samples]
+        data = codec.pack_batch([s.time_boot_ms for s in self.samples], counts, [int(s.valid) for s in self.samples])
+        return mav.MAVLink_oceano_sample_batch_message(
+            self.samples[0].time_boot_ms, n, data.ljust(codec.BATCH_DATA_BYTES, b"\0")
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_sample_batch_message) -> SampleBatch:
+        times, counts, valids = codec.unpack_batch(msg.time_boot_ms, msg.count, bytes(msg.data))
+        return cls(tuple(VesselSample.from_counts(t, c, v) for t, c, v in zip(times, counts, valids)))
+
+
+def split_batches(samples: Sequence[VesselSample], batch_len: int) -> list[SampleBatch]:
+    """Cut ``samples`` into batches of at most ``batch_len``, fewer where a batch overflows a frame."""
+    _check_int("batch_len", batch_len, 1, 255)
+    out: list[SampleBatch] = []
+    i = 0
+    while i < len(samples):
+        n = min(batch_len, len(samples) - i)
+        while True:
+            batch = SampleBatch(tuple(samples[i:i + n]))
+            try:
+                batch.to_mavlink()
+            except codec.BatchOverflowError:
+                if n == 1:
+                    raise
+                n = max(1, n // 2)
+                continue
+            break
+        out.append(batch)
+        i += n
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class Origin:
+    """Mission origin that local ENU coordinates refer to (WGS-84)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+    target_system: int = 0
+    target_component: int = 0
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_origin_message:
+        return mav.MAVLink_oceano_origin_message(
+            _check_int("target_system", self.target_system, 0, 255),
+            _check_int("target_component", self.target_component, 0, 255),
+            _quantize_int("lat_deg", self.lat_deg, 1e-7, -900_000_000, 900_000_000),
+            _quantize_int("lon_deg", self.lon_deg, 1e-7, -1_800_000_000, 1_800_000_000),
+            _quantize_int("alt_m", self.alt_m, 1e-3, -(2**31), 2**31 - 1),
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_origin_message) -> Origin:
+        return cls(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3, msg.target_system,
+                   msg.target_component)
+
+
+@dataclass(frozen=True)
+class PathWindow:
+    """A window of consecutive sub-waypoints of one path (local ENU).
+
+    Attributes
+    ----------
+    path_id : int
+        Path number, 1..65535 (0 means "no path").
+    first_index : int
+        Index of the first point in the path.
+    points : numpy.ndarray
+        Shape (n, 3): x m, y m, speed reference m/s; 1 <= n <= 40.
+    flags : int
+        ``WINDOW_LAST`` / ``WINDOW_NEW_PATH`` bits.
+    """
+
+    target_system: int
+    path_id: int
+    first_index: int
+    points: np.ndarray = field(repr=False)
+    flags: int = 0
+    target_component: int = VESSEL_COMPONENT_ID
+
+    @property
+    def end_index(self) -> int:
+        """One past the index of the window's last point."""
+        return self.first_index + len(self.points)
+
+    @property
+    def last(self) -> bool:
+        return bool(self.flags & WINDOW_LAST)
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_path_window_message:
+        pts = np.asarray(self.points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise DialectRangeError("points", pts.shape, "an array of shape (n, 3): x m, y m, speed m/s")
+        x0, y0, packed = codec.pack_window_points(pts[:, 0], pts[:, 1], pts[:, 2])
+        return mav.MAVLink_oceano_path_window_message(
+            _check_int("target_system", self.target_system, 1, 255),
+            _check_int("target_component", self.target_component, 0, 255),
+            _check_int("path_id", self.path_id, 1, 65535),
+            _check_int("first_index", self.first_index, 0, 65535 - len(pts)),
+            _check_int("flags", self.flags, 0, WINDOW_LAST | WINDOW_NEW_PATH),
+            x0, y0, len(pts), packed.ljust(codec.WINDOW_MAX_POINTS * codec.WINDOW_POINT_BYTES, b"\0"),
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_path_window_message) -> PathWindow:
+        pts = codec.unpack_window_points(msg.x, msg.y, msg.count, bytes(msg.points))
+        return cls(msg.target_system, msg.path_id, msg.first_index, pts, msg.flags, msg.target_component)
+
+
+@dataclass(frozen=True, slots=True)
+class PathAck:
+    """What a vessel holds of a path and where it is along it."""
+
+    path_id: int
+    held_first: int
+    held_end: int
+    current_index: int
+    result: Result = Result.ACCEPTED
+    flags: int = 0
+    target_system: int = GCS_SYSTEM_ID
+    target_component: int = GCS_COMPONENT_ID
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_path_ack_message:
+        return mav.MAVLink_oceano_path_ack_message(
+            _check_int("target_system", self.target_system, 0, 255),
+            _check_int("target_component", self.target_component, 0, 255),
+            _check_int("path_id", self.path_id, 0, 65535),
+            _check_int("held_first", self.held_first, 0, 65535),
+            _check_int("held_end", self.held_end, 0, 65535),
+            _check_int("current_index", self.current_index, 0, 65535),
+            _check_int("result", int(self.result), 0, 255),
+            _check_int("flags", self.flags, 0, 255),
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_path_ack_message) -> PathAck:
+        try:
+            result = Result(msg.result)
+        except ValueError:
+            raise DialectDecodeError("OCEANO_PATH_ACK", f"unknown result {msg.result}") from None
+        return cls(msg.path_id, msg.held_first, msg.held_end, msg.current_index, result, msg.flags,
+                   msg.target_system, msg.target_component)
+
+
+@dataclass(frozen=True, slots=True)
+class Guidance:
+    """Speed and heading reference, valid for ``valid_s`` seconds after reception."""
+
+    target_system: int
+    mode: GuidanceMode
+    speed_mps: float = 0.0
+    heading_rad: float = 0.0
+    valid_s: float = 1.0
+    target_component: int = VESSEL_COMPONENT_ID
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_guidance_message:
+        heading = codec.SAMPLE_FIELDS[6].quantize(self.heading_rad, "heading_rad")
+        return mav.MAVLink_oceano_guidance_message(
+            _check_int("target_system", self.target_system, 1, 255),
+            _check_int("target_component", self.target_component, 0, 255),
+            _check_int("mode", int(self.mode), 0, max(GuidanceMode)),
+            _quantize_int("speed_mps", self.speed_mps, 0.01, -32768, 32767),
+            heading,
+            _quantize_int("valid_s", self.valid_s, 1e-3, 0, 65535),
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_guidance_message) -> Guidance:
+        try:
+            mode = GuidanceMode(msg.mode)
+        except ValueError:
+            raise DialectDecodeError("OCEANO_GUIDANCE", f"unknown mode {msg.mode}") from None
+        if msg.heading >= codec.HEADING_COUNTS:
+            raise DialectDecodeError("OCEANO_GUIDANCE", f"heading {msg.heading} cdeg outside [0, 36000)")
+        return cls(msg.target_system, mode, msg.speed * 0.01, codec.SAMPLE_FIELDS[6].dequantize(msg.heading),
+                   msg.valid_ms * 1e-3, msg.target_component)
+
+
+@dataclass(frozen=True, slots=True)
+class LinkPlan:
+    """A vessel's share of the radio channel (a slot of a time-division cycle).
+
+    Times are seconds; the cycle starts when the vessel hears the GCS HEARTBEAT beacon.
+    """
+
+    target_system: int
+    plan_id: int
+    sample_rate_hz: float
+    batch_len: int
+    cycle_s: float
+    slot_start_s: float
+    slot_len_s: float
+    std_interval_s: float = 0.0
+    target_component: int = VESSEL_COMPONENT_ID
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_link_plan_message:
+        if self.slot_start_s + self.slot_len_s > self.cycle_s + 1e-9:
+            raise DialectRangeError("slot_start_s", self.slot_start_s,
+                                    f"a slot that ends within the cycle of {self.cycle_s} s")
+        return mav.MAVLink_oceano_link_plan_message(
+            _check_int("target_system", self.target_system, 1, 255),
+            _check_int("target_component", self.target_component, 0, 255),
+            _check_int("plan_id", self.plan_id, 0, 65535),
+            _quantize_int("sample_rate_hz", self.sample_rate_hz, 0.01, 1, 65535),
+            _check_int("batch_len", self.batch_len, 1, 255),
+            _quantize_int("cycle_s", self.cycle_s, 1e-3, 1, 65535),
+            _quantize_int("slot_start_s", self.slot_start_s, 1e-3, 0, 65535),
+            _quantize_int("slot_len_s", self.slot_len_s, 1e-3, 1, 65535),
+            _quantize_int("std_interval_s", self.std_interval_s, 1e-3, 0, 65535),
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_link_plan_message) -> LinkPlan:
+        return cls(msg.target_system, msg.plan_id, msg.sample_rate * 0.01, msg.batch_len, msg.cycle_ms * 1e-3,
+                   msg.slot_start_ms * 1e-3, msg.slot_len_ms * 1e-3, msg.std_interval_ms * 1e-3,
+                   msg.target_component)
+
+
+@dataclass(frozen=True, slots=True)
+class UplinkAck:
+    """A vessel's answer to an origin, guidance or link-plan message."""
+
+    msgid: int
+    ref: int
+    result: Result
+    target_system: int = GCS_SYSTEM_ID
+    target_component: int = GCS_COMPONENT_ID
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_ack_message:
+        return mav.MAVLink_oceano_ack_message(
+            _check_int("target_system", self.target_system, 0, 255),
+            _check_int("target_component", self.target_component, 0, 255),
+            _check_int("msgid", self.msgid, 0, 2**24 - 1),
+            _check_int("ref", self.ref, 0, 65535),
+            _check_int("result", int(self.result), 0, 255),
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_ack_message) -> UplinkAck:
+        try:
+            result = Result(msg.result)
+        except ValueError:
+            raise DialectDecodeError("OCEANO_ACK", f"unknown result {msg.result}") from None
+        return cls(msg.msgid, msg.ref, result, msg.target_system, msg.target_component)
+
+
+_FROM_MAVLINK = {
+    mav.MAVLINK_MSG_ID_OCEANO_SAMPLE: VesselSample.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH: SampleBatch.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_ORIGIN: Origin.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_PATH_WINDOW: PathWindow.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK: PathAck.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_GUIDANCE: Guidance.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN: LinkPlan.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_ACK: UplinkAck.from_mavlink,
+}
+
+OCEANO_MESSAGE_IDS = frozenset(_FROM_MAVLINK)
+"""Message ids of the oceano dialect (everything else is ``common.xml``)."""
+
+OceanoMessage = VesselSample | SampleBatch | Origin | PathWindow | PathAck | Guidance | LinkPlan | UplinkAck
+
+
+def from_mavlink(msg: mav.MAVLink_message) -> OceanoMessage | None:
+    """Typed value of an oceano MAVLink message; ``None`` for a standard message.
+
+    Raises
+    ------
+    DialectDecodeError
+        If the message's packed contents are inconsistent.
+    """
+    decode = _FROM_MAVLINK.get(msg.get_msgId())
+    return decode(msg) if decode is not None else None

@@ -1,0 +1,244 @@
+"""Sans-IO MAVLink framing: bytes in, events out; messages in, bytes out.
+
+:class:`FrameParser` never touches a socket and never raises on bad input. Its ``feed`` takes
+whatever bytes a transport received and returns the frames it could verify plus an explicit
+:class:`BadFrame` event for everything else (CRC failure, unknown message id, unsupported
+flags, garbage between frames, a frame cut short). After a failed candidate frame it resumes
+the search one byte after that frame's start marker, so a good frame hidden behind garbage,
+or behind a false start marker with a long length byte, is still found.
+
+Byte accounting is exact: ``stats.bytes_in == stats.bytes_good + stats.bytes_discarded +
+parser.pending``. :class:`Encoder` packs messages for one source system with its own sequence
+numbers (and, when given a key, MAVLink 2 signatures).
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from dataclasses import dataclass, field, fields
+
+from ._generated import oceano as mav
+
+MAGIC_V2 = 0xFD
+MAGIC_V1 = 0xFE
+HEADER_V2 = 10
+HEADER_V1 = 6
+SIGNATURE_LEN = 13
+INCOMPAT_SIGNED = 0x01
+MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
+
+_CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mav.mavlink_map.items()}
+_HEADER_V2 = struct.Struct("<BBBBBBBHB")
+
+
+class BadKind(enum.Enum):
+    """Why bytes were discarded."""
+
+    GARBAGE = "garbage"  # bytes before a start marker
+    CRC = "crc"  # checksum failed (bit errors, or a false start marker)
+    UNKNOWN_ID = "unknown_id"  # a message id this dialect does not know: cannot be verified
+    BAD_FLAGS = "bad_flags"  # incompatibility flags this implementation does not support
+    TRUNCATED = "truncated"  # the input ended inside a frame
+    DECODE = "decode"  # checksum passed but the payload did not unpack
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A verified frame and its decoded message."""
+
+    message: mav.MAVLink_message
+    raw: bytes
+    sysid: int
+    compid: int
+    seq: int
+    msgid: int
+    signed: bool
+
+
+@dataclass(frozen=True, slots=True)
+class BadFrame:
+    """Bytes that were discarded, and why.
+
+    ``nbytes`` bytes were dropped from the stream for this event; for a candidate frame that
+    failed (CRC, unknown id, flags) that is its start marker alone, since the rest is searched
+    again for a frame.
+    """
+
+    kind: BadKind
+    nbytes: int
+    offset: int
+    detail: str = ""
+
+
+Event = Frame | BadFrame
+
+
+@dataclass(slots=True)
+class ParserStats:
+    """Counters of a :class:`FrameParser` (monotonic)."""
+
+    bytes_in: int = 0
+    bytes_good: int = 0
+    bytes_discarded: int = 0
+    frames: int = 0
+    garbage: int = 0
+    crc: int = 0
+    unknown_id: int = 0
+    bad_flags: int = 0
+    truncated: int = 0
+    decode: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @property
+    def bad_frames(self) -> int:
+        return self.crc + self.unknown_id + self.bad_flags + self.truncated + self.decode
+
+
+@dataclass
+class FrameParser:
+    """Incremental MAVLink 1/2 frame parser for the oceano dialect (includes common.xml).
+
+    Parameters
+    ----------
+    datagram : bool
+        When True, every ``feed`` is one whole datagram: a frame still incomplete at its end is
+        reported as :attr:`BadKind.TRUNCATED` and dropped. When False (serial streams), it waits
+        for more bytes; call :meth:`flush` when the stream ends or goes quiet.
+    """
+
+    datagram: bool = False
+    stats: ParserStats = field(default_factory=ParserStats)
+    _buf: bytearray = field(default_factory=bytearray, repr=False)
+    _offset: int = 0  # stream offset of _buf[0]
+    _mav: mav.MAVLink = field(default_factory=lambda: mav.MAVLink(None), repr=False)
+
+    @property
+    def pending(self) -> int:
+        """Bytes held while waiting for the rest of a frame."""
+        return len(self._buf)
+
+    def feed(self, data: bytes) -> list[Event]:
+        """Add received bytes; return the events they complete, in stream order."""
+        self.stats.bytes_in += len(data)
+        self._buf += data
+        events = self._scan()
+        if self.datagram:
+            events.extend(self.flush())
+        return events
+
+    def flush(self) -> list[Event]:
+        """End of input: report a partial frame as truncated and search what followed its marker.
+
+        The partial frame may be a false start marker whose length byte ran past the end, with
+        good frames after it, so only its marker is dropped before scanning again.
+        """
+        events: list[Event] = []
+        while self._buf:
+            n = len(self._buf)
+            events.append(BadFrame(BadKind.TRUNCATED, 1, self._offset, f"input ended {n} bytes into a frame"))
+            self.stats.truncated += 1
+            self._discard(1)
+            events.extend(self._scan())
+        return events
+
+    def _discard(self, n: int) -> None:
+        del self._buf[:n]
+        self._offset += n
+        self.stats.bytes_discarded += n
+
+    def _reject(self, kind: BadKind, detail: str, events: list[Event]) -> None:
+        events.append(BadFrame(kind, 1, self._offset, detail))
+        setattr(self.stats, kind.value, getattr(self.stats, kind.value) + 1)
+        self._discard(1)
+
+    def _scan(self) -> list[Event]:
+        events: list[Event] = []
+        buf = self._buf
+        while buf:
+            if buf[0] not in (MAGIC_V2, MAGIC_V1):
+                i2, i1 = buf.find(MAGIC_V2), buf.find(MAGIC_V1)
+                cut = min(i for i in (i2, i1, len(buf)) if i >= 0)
+                events.append(BadFrame(BadKind.GARBAGE, cut, self._offset, "bytes before a start marker"))
+                self.stats.garbage += 1
+                self._discard(cut)
+                continue
+            v2 = buf[0] == MAGIC_V2
+            header = HEADER_V2 if v2 else HEADER_V1
+            if len(buf) < header:
+                break
+            length = buf[1]
+            if v2:
+                incompat = buf[2]
+                if incompat & ~INCOMPAT_SIGNED:
+                    self._reject(BadKind.BAD_FLAGS, f"incompat_flags 0x{incompat:02x}", events)
+                    continue
+                signed = bool(incompat & INCOMPAT_SIGNED)
+                msgid = buf[7] | buf[8] << 8 | buf[9] << 16
+            else:
+                signed = False
+                msgid = buf[5]
+            total = header + length + 2 + (SIGNATURE_LEN if signed else 0)
+            crc_extra = _CRC_EXTRA.get(msgid)
+            if crc_extra is None:
+                self._reject(BadKind.UNKNOWN_ID, f"message id {msgid}", events)
+                continue
+            if len(buf) < total:
+                break
+            end = header + length
+            crc = mav.x25crc(bytes(buf[1:end]) + bytes((crc_extra,))).crc
+            if crc != buf[end] | buf[end + 1] << 8:
+                self._reject(BadKind.CRC, f"message id {msgid}, {total} bytes", events)
+                continue
+            raw = bytes(buf[:total])
+            try:
+                msg = self._mav.decode(bytearray(raw))
+            except Exception as exc:  # pymavlink raises MAVError and struct.error alike
+                self._reject(BadKind.DECODE, f"message id {msgid}: {exc}", events)
+                continue
+            sysid, compid, seq = (buf[5], buf[6], buf[4]) if v2 else (buf[3], buf[4], buf[2])
+            events.append(Frame(msg, raw, sysid, compid, seq, msgid, signed))
+            self.stats.frames += 1
+            self.stats.bytes_good += total
+            del buf[:total]
+            self._offset += total
+        return events
+
+
+class Encoder:
+    """Packs messages as one MAVLink 2 source (system, component) with its own sequence.
+
+    Parameters
+    ----------
+    system_id, component_id : int
+        Source of every frame.
+    signing_key : bytes, optional
+        32-byte secret: when given, every frame is signed (MAVLink 2 signing).
+    link_id : int
+        Signing link id.
+    """
+
+    def __init__(self, system_id: int, component_id: int, signing_key: bytes | None = None,
+                 link_id: int = 0) -> None:
+        self._mav = mav.MAVLink(None, system_id, component_id)
+        self.system_id = system_id
+        self.component_id = component_id
+        if signing_key is not None:
+            if len(signing_key) != 32:
+                raise ValueError(f"signing_key: {len(signing_key)} bytes, need 32")
+            self._mav.signing.secret_key = bytes(signing_key)
+            self._mav.signing.link_id = link_id
+            self._mav.signing.sign_outgoing = True
+        self.frames = 0
+        self.bytes = 0
+
+    def encode(self, message) -> bytes:
+        """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``)."""
+        msg = message.to_mavlink() if hasattr(message, "to_mavlink") else message
+        frame = msg.pack(self._mav)
+        self._mav.seq = (self._mav.seq + 1) % 256
+        self.frames += 1
+        self.bytes += len(frame)
+        return bytes(frame)

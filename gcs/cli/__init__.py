@@ -1,0 +1,49 @@
+"""The ``oceano`` command line.
+
+Each subcommand is a module in this package that defines ``COMMAND`` (its name), ``HELP``
+(one line), ``add_arguments(parser)`` and ``run(args) -> int``. Modules are discovered, so
+adding a subcommand is adding a file. Keep heavy imports inside ``run`` so that
+``oceano --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+from collections.abc import Sequence
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="oceano",
+        description="Ground control backend for fleets of autonomous surface vessels.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    modules = []
+    for info in pkgutil.iter_modules(__path__):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        if hasattr(module, "COMMAND"):
+            modules.append(module)
+    for module in sorted(modules, key=lambda m: m.COMMAND):
+        cmd = sub.add_parser(module.COMMAND, help=module.HELP, description=module.HELP)
+        module.add_arguments(cmd)
+        cmd.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

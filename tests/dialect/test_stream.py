@@ -1,0 +1,127 @@
+"""The sans-IO parser: bad input becomes counted events, and no good frame is lost."""
+
+from __future__ import annotations
+
+import random
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dialect._generated import oceano as mav
+from dialect.messages import Valid, VesselSample
+from dialect.stream import BadFrame, BadKind, Encoder, Frame, FrameParser
+
+
+def _frames(n: int, seed: int = 0) -> list[bytes]:
+    rng = random.Random(seed)
+    enc = Encoder(3, 1)
+    out = []
+    for k in range(n):
+        if k % 3 == 2:
+            out.append(enc.encode(mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3)))
+        else:
+            out.append(enc.encode(VesselSample(1000 * k, rng.uniform(-100, 100), rng.uniform(-100, 100), 1.0, 0.5,
+                                               0.0, 0.1, 0.5, 0.01, valid=Valid.ALL)))
+    return out
+
+
+def _good(events) -> list[bytes]:
+    return [e.raw for e in events if isinstance(e, Frame)]
+
+
+def _accounted(p: FrameParser) -> bool:
+    s = p.stats
+    return s.bytes_in == s.bytes_good + s.bytes_discarded + p.pending
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.binary(max_size=40), min_size=6, max_size=6), st.integers(1, 7))
+def test_good_frames_survive_garbage_in_any_chunking(garbage: list[bytes], chunk: int) -> None:
+    frames = _frames(6)
+    stream = b"".join(g + f for g, f in zip(garbage, frames))
+    p = FrameParser()
+    events = []
+    for i in range(0, len(stream), chunk):
+        events += p.feed(stream[i:i + chunk])
+        assert _accounted(p)
+    events += p.flush()
+    got = _good(events)
+    # Garbage may by chance contain a valid frame, never lose one of ours.
+    it = iter(got)
+    assert all(any(g == f for g in it) for f in frames)
+    assert p.pending == 0 and _accounted(p)
+
+
+def test_false_start_marker_with_long_length_hides_nothing_in_a_datagram() -> None:
+    frames = _frames(2)
+    fake = bytes([0xFD, 250, 0, 0, 0, 1, 1, 0xF0, 0xD2, 0x00])  # OCEANO_SAMPLE header claiming 250 bytes
+    p = FrameParser(datagram=True)
+    events = p.feed(fake + frames[0] + frames[1])
+    assert _good(events) == frames
+    assert p.stats.truncated >= 1 and p.pending == 0 and _accounted(p)
+
+
+def test_bit_errors_are_crc_failures_and_the_next_frame_is_kept() -> None:
+    frames = _frames(40, seed=4)
+    rng = random.Random(9)
+    corrupted = set()
+    stream = bytearray()
+    for k, f in enumerate(frames):
+        b = bytearray(f)
+        if k % 4 == 1:
+            i = rng.randrange(1, len(b))
+            b[i] ^= 1 << rng.randrange(8)
+            corrupted.add(k)
+        stream += b
+    p = FrameParser()
+    events = p.feed(bytes(stream)) + p.flush()
+    got = _good(events)
+    assert got == [f for k, f in enumerate(frames) if k not in corrupted]
+    bad = [e for e in events if isinstance(e, BadFrame) and e.kind is not BadKind.GARBAGE]
+    assert len(bad) >= len(corrupted)
+    assert p.stats.crc + p.stats.bad_flags + p.stats.unknown_id + p.stats.truncated >= len(corrupted)
+    assert _accounted(p)
+
+
+def test_unknown_message_id_is_reported() -> None:
+    frame = bytearray(_frames(1)[0])
+    frame[7:10] = (70000).to_bytes(3, "little")
+    p = FrameParser(datagram=True)
+    events = p.feed(bytes(frame))
+    assert events[0] == BadFrame(BadKind.UNKNOWN_ID, 1, 0, "message id 70000")
+    assert p.stats.unknown_id == 1 and _accounted(p)
+
+
+def test_truncated_datagram_is_reported_and_dropped() -> None:
+    f = _frames(1)[0]
+    p = FrameParser(datagram=True)
+    events = p.feed(f[:-3])
+    assert events and events[0].kind is BadKind.TRUNCATED
+    assert p.stats.truncated == 1 and p.pending == 0 and p.stats.frames == 0
+    assert _good(p.feed(f)) == [f]
+
+
+def test_stream_mode_waits_for_the_rest() -> None:
+    f = _frames(1)[0]
+    p = FrameParser()
+    assert p.feed(f[:5]) == [] and p.pending == 5
+    assert _good(p.feed(f[5:])) == [f]
+
+
+def test_signed_frames_and_mavlink1_frames_parse() -> None:
+    signed = Encoder(4, 1, signing_key=bytes(32)).encode(mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3))
+    m1 = mav.MAVLink(None, 5, 1)
+    v1 = bytes(mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3).pack(m1, force_mavlink1=True))
+    assert v1[0] == 0xFE
+    events = FrameParser().feed(b"\x01" + signed + v1)
+    frames = [e for e in events if isinstance(e, Frame)]
+    assert [(f.sysid, f.signed, len(f.raw)) for f in frames] == [(4, True, len(signed)), (5, False, len(v1))]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=600))
+def test_random_bytes_never_raise_and_are_accounted(data: bytes) -> None:
+    p = FrameParser()
+    p.feed(data)
+    p.flush()
+    assert p.pending == 0 and _accounted(p)

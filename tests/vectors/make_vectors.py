@@ -1,0 +1,81 @@
+"""Regenerate ``frames.json``: the test vectors that Python and C must pack identically.
+
+    python tests/vectors/make_vectors.py
+
+The vectors are inputs (typed values) and the frame bytes the Python encoder produced when
+they were made. ``tests/dialect/test_vectors.py`` checks that Python still packs the same
+bytes and that a C program built on the mavgen C headers packs them too.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from dialect import codec
+from dialect.messages import (Guidance, GuidanceMode, LinkPlan, Origin, PathAck, PathWindow, Result,
+                              SampleBatch, UplinkAck, Valid, VesselSample, WINDOW_LAST)
+from dialect.stream import Encoder
+
+HERE = Path(__file__).resolve().parent
+
+SAMPLES = [
+    VesselSample(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL),
+    VesselSample(123456, 351.27, -120.04, 1.87, 0.71, 0.05, -0.12, 0.3612, 0.021, Valid.ALL),
+    VesselSample(4294967295, 20971.51, -20971.52, 20.47, -20.48, 20.46, -20.48, math.pi, 4.0955, Valid.ALL),
+    VesselSample(77, -0.005, 0.005, -0.005, 0.004999, 0.01, -0.01, -math.pi / 2, -0.00025, Valid.ALL),
+    VesselSample(5000, 12.5, math.nan, 0.4, math.nan, 0.0, 0.0, -3.0, 0.3,
+                 Valid.ALL & ~Valid.Y & ~Valid.VY),
+    VesselSample(9000, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, Valid.NONE),
+]
+
+
+def _batch_samples() -> list[VesselSample]:
+    out = []
+    for k in range(5):
+        out.append(VesselSample(200_000 + 200 * k + (k % 2), 100.0 + 0.41 * k, -50.0 + 0.13 * k, 2.0 - 0.01 * k,
+                                0.65, 0.02 * k, -0.04, 3.1 + 0.03 * k, 0.15, Valid.ALL if k != 3 else Valid.ALL & ~Valid.X))
+    return out
+
+
+def messages():
+    yield "sample", SAMPLES[1]
+    yield "sample_extreme", SAMPLES[2]
+    yield "sample_partial", SAMPLES[4]
+    yield "batch", SampleBatch(tuple(_batch_samples()))
+    yield "origin", Origin(57.0488, 9.9217, 1.25, 3, 1)
+    pts = np.column_stack((np.linspace(100, 130, 16), np.linspace(-20, -5, 16), np.full(16, 2.0)))
+    yield "window", PathWindow(3, 7, 32, pts, WINDOW_LAST)
+    yield "path_ack", PathAck(7, 32, 48, 40, Result.ACCEPTED, WINDOW_LAST)
+    yield "guidance", Guidance(2, GuidanceMode.DIRECT, 1.5, -2.0, 3.0)
+    yield "link_plan", LinkPlan(2, 11, 5.0, 5, 1.0, 0.3, 0.1, 0.0)
+    yield "ack", UplinkAck(54006, 11, Result.ACCEPTED)
+
+
+def build() -> dict:
+    enc = Encoder(1, 1)
+    frames = []
+    for seq, (name, value) in enumerate(messages()):
+        msg = value.to_mavlink()
+        enc._mav.seq = seq
+        frames.append({
+            "name": name, "message": msg.msgname, "sysid": 1, "compid": 1, "seq": seq,
+            "fields": {f: (list(bytes(getattr(msg, f))) if isinstance(getattr(msg, f), (bytes, bytearray, list))
+                           else getattr(msg, f)) for f in msg.fieldnames},
+            "hex": enc.encode(msg).hex(),
+        })
+    states = []
+    for s in SAMPLES:
+        states.append({
+            "values": [None if math.isnan(v) else v for v in s.values], "valid": int(s.valid),
+            "hex": codec.pack_state(s.counts(), int(s.valid)).hex(),
+        })
+    return {"frames": frames, "states": states}
+
+
+if __name__ == "__main__":
+    (HERE / "frames.json").write_text(json.dumps(build(), indent=1) + "\n")
+    print(HERE / "frames.json")
