@@ -1,0 +1,31 @@
+"""Centralized state estimation for the fleet: the paper's masked Kalman filter.
+
+Pure filter math on numpy arrays and dataclasses (no MAVLink, no sockets): pure
+:func:`predict`/:func:`update` functions, process models, the per-vessel
+:class:`VesselFilter`, the vectorised :class:`FleetFilter`, consistency metrics and noise
+estimation.
+"""
+
+from estimator.config import EstimatorConfig, InitConfig, ModelConfig, NoiseConfig
+from estimator.errors import (
+    EstimatorConfigError,
+    EstimatorError,
+    EstimatorShapeError,
+    EstimatorStateError,
+    EstimatorVesselError,
+)
+from estimator.fleet import FleetFilter, FleetStepResult
+from estimator.kalman import UpdateInfo, predict, update, wrap_angle
+from estimator.measurement import COMPONENTS, REASONS, STATE, Measurement
+from estimator.models import DragModel, PaperModel, make_model
+from estimator.reorder import ReorderBuffer
+from estimator.vessel import H, StepInfo, VesselFilter
+
+__all__ = [
+    "COMPONENTS", "REASONS", "STATE", "H",
+    "DragModel", "EstimatorConfig", "EstimatorConfigError", "EstimatorError",
+    "EstimatorShapeError", "EstimatorStateError", "EstimatorVesselError", "FleetFilter",
+    "FleetStepResult", "InitConfig", "Measurement", "ModelConfig", "NoiseConfig",
+    "PaperModel", "ReorderBuffer", "StepInfo", "UpdateInfo", "VesselFilter",
+    "make_model", "predict", "update", "wrap_angle",
+]

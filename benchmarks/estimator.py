@@ -1,0 +1,117 @@
+"""Estimator speed against filterpy, measured in the same run.
+
+1. Per-vessel latency of one predict+update cycle on the same 9-state model (same F, Q,
+   H, R): filterpy's ``KalmanFilter`` vs estimator's pure ``predict``/``update``, and the
+   full ``VesselFilter.step`` (timestamps, F/Q for that dt, rotation, masking, gating).
+2. Fleet throughput in vessel-updates per second for N = 1 … 10 000: ``FleetFilter.step``
+   vs a Python loop of N filterpy filters (N ≤ 1000 for filterpy; it is linear in N).
+
+Run: ``python benchmarks/estimator.py``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from estimator import EstimatorConfig, FleetFilter, H, Measurement, VesselFilter, make_model, predict, update
+from estimator.measurement import sensor_variances
+
+
+def _best(fn, n, repeat=5):
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def per_vessel():
+    cfg = EstimatorConfig()
+    F, Q = make_model(cfg.model).transition(0.2)
+    R = np.diag(sensor_variances(cfg.noise))
+    rng = np.random.default_rng(0)
+    zs = rng.normal(size=(4096, 8)) * 0.01
+    kf = KalmanFilter(9, 8)
+    kf.F, kf.Q, kf.H, kf.R, kf.P = F, Q, H.copy(), R, np.eye(9)
+    i = iter(range(10**9))
+
+    def fp():
+        kf.predict()
+        kf.update(zs[next(i) % 4096][:, None])
+
+    st = {"x": np.zeros(9), "P": np.eye(9)}
+    mask = np.ones(8, bool)
+
+    def ours():
+        x, P = predict(st["x"], st["P"], F, Q)
+        st["x"], st["P"], _ = update(x, P, zs[next(i) % 4096], R, H, mask)
+
+    vf = VesselFilter(cfg, x0=np.zeros(9), P0=np.eye(9), t0_s=0.0)
+    ms = [Measurement(0.2 * (k + 1) + rng.uniform(-0.01, 0.01) // 0.001 * 0.001, zs[k % 4096], mask)
+          for k in range(60000)]
+    it = iter(ms)
+
+    def step():
+        vf.step(next(it))
+
+    t_fp, t_ours, t_step = _best(fp, 2000), _best(ours, 2000), _best(step, 2000)
+    print("per-vessel predict+update latency (µs)")
+    print(f"  filterpy KalmanFilter          {t_fp * 1e6:8.1f}")
+    print(f"  estimator predict+update       {t_ours * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_ours:5.2f}")
+    print(f"  estimator VesselFilter.step    {t_step * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_step:5.2f}"
+          "  (full pipeline, ms timestamps)")
+    return t_fp
+
+
+def fleet(t_fp):
+    cfg = EstimatorConfig()
+    rng = np.random.default_rng(1)
+    print("fleet throughput (vessel-updates/s)")
+    print(f"  {'N':>6}  {'FleetFilter':>12}  {'filterpy loop':>13}  ratio")
+    for N in (1, 10, 100, 1000, 10000):
+        ff = FleetFilter(cfg, capacity=N)
+        ids = np.array([ff.add(np.zeros(9), np.eye(9) * 0.1, 0.0) for _ in range(N)])
+        z = rng.normal(size=(N, 8)) * np.sqrt(sensor_variances(cfg.noise))
+        valid = rng.random((N, 8)) > 0.05
+        t = np.zeros(N)
+        steps = max(20, min(2000, 200000 // N))
+        dts = 0.2 + rng.uniform(-0.01, 0.01, (steps, N))
+        k = iter(range(10**9))
+
+        def go():
+            nonlocal t
+            t = t + dts[next(k) % steps]
+            ff.step(ids, t, z, valid)
+
+        per = _best(go, steps, repeat=3)
+        ours = N / per
+        if N <= 1000:
+            F, Q = make_model(cfg.model).transition(0.2)
+            R = np.diag(sensor_variances(cfg.noise))
+            kfs = []
+            for _ in range(N):
+                kf = KalmanFilter(9, 8)
+                kf.F, kf.Q, kf.H, kf.R, kf.P = F, Q, H.copy(), R, np.eye(9)
+                kfs.append(kf)
+            zc = [zz[:, None] for zz in z]
+
+            def loop():
+                for kf, zz in zip(kfs, zc):
+                    kf.predict()
+                    kf.update(zz)
+
+            theirs = N / _best(loop, max(3, 2000 // N), repeat=3)
+            note = ""
+        else:
+            theirs = 1.0 / t_fp
+            note = " (filterpy: per-vessel latency, linear in N)"
+        print(f"  {N:>6}  {ours:12.0f}  {theirs:13.0f}  {ours / theirs:6.1f}{note}")
+
+
+if __name__ == "__main__":
+    fleet(per_vessel())

@@ -1,0 +1,339 @@
+"""The fleet filter: every vessel's state in one array, predicted and updated together.
+
+The nine-state model is block-diagonal over three axes (x, y, yaw), each a 3×3 block of
+(position, rate, acceleration); ``H`` observes each block separately and, with the
+isotropic acceleration noise bound (see :mod:`estimator.measurement`), ``R`` is
+diagonal. So the fleet stores, per vessel and axis, the three state entries and the six
+unique entries of the 3×3 covariance, entry-major: ``x[comp, axis, slot]`` and
+``P[entry, axis, slot]``. Every operation then is an elementwise numpy op on contiguous
+``(3, B)`` arrays, with no batched small-matrix products (which numpy runs slowly).
+
+The update processes the (at most three) scalar measurements of each block in
+sequence, which for a diagonal ``R`` is algebraically the batch update. Per scalar
+measurement ``j`` with gain ``k = w P e_j`` the Joseph form
+``(I - k e_jᵀ) P (I - k e_jᵀ)ᵀ + r k kᵀ`` reduces to the symmetric rank-one update
+``P - w (2 - s w) (P e_j)(P e_j)ᵀ`` with ``s = P_jj + r``; it keeps Joseph's property that
+a gain error changes ``P`` only to second order, and symmetry holds by construction.
+
+Same numbers as N :class:`~estimator.vessel.VesselFilter` (to rounding) when the body
+acceleration noise is isotropic (``σ_surge = σ_sway``, the default); otherwise the fleet
+uses the conservative bound ``max(σ²) I`` where the vessel filter rotates exactly.
+Time policy as the vessel filter: samples not strictly after the slot's last time are
+dropped and counted as late.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.config import EstimatorConfig
+from estimator.errors import EstimatorShapeError, EstimatorVesselError
+from estimator.kalman import wrap_angle
+from estimator.measurement import REASONS, initial_state, prepare
+from estimator.models import make_model
+
+_UNIQUE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+_UI = {ij: n for n, ij in enumerate(_UNIQUE)} | {(j, i): n for n, (i, j) in enumerate(_UNIQUE)}
+# measurement component (0..7, plus a zero pad at 8) laid out as [comp, axis]
+_DIAG = np.array([0, 3, 5])
+# measurement rows holding component j (position, rate, acceleration) of the x, y, yaw axes
+_ROWS = (np.array([0, 3, 6]), np.array([1, 4, 7]), np.array([2, 5]))
+
+
+@dataclass(frozen=True)
+class FleetStepResult:
+    """Outcome of one :meth:`FleetFilter.step` for a batch of B samples.
+
+    Attributes
+    ----------
+    accepted : ndarray of bool, (B,)
+        Sample fused (or used to initialise its vessel).
+    late : ndarray of bool, (B,)
+        Sample dropped because it was not after the vessel's last time.
+    mask : ndarray of bool, (B, 8)
+        Components used.
+    reason : ndarray of int8, (B, 8)
+        0 where used, else ``REASONS[code - 1]``.
+    """
+
+    accepted: np.ndarray
+    late: np.ndarray
+    mask: np.ndarray
+    reason: np.ndarray
+
+
+def _lin(terms):
+    """Sum of ``coef * value`` terms where coef None means 1; None if no terms."""
+    acc = None
+    for coef, val in terms:
+        t = val if coef is None else coef * val
+        acc = t if acc is None else acc + t
+    return acc
+
+
+class FleetFilter:
+    """Vectorised masked Kalman filter over many vessels.
+
+    Parameters
+    ----------
+    config : EstimatorConfig, optional
+        Shared tuning of every vessel.
+    capacity : int
+        Initial number of slots; grows as vessels are added.
+    """
+
+    def __init__(self, config: EstimatorConfig | None = None, capacity: int = 16) -> None:
+        self.config = config or EstimatorConfig()
+        self.model = make_model(self.config.model)
+        self.gate_threshold = self.config.gate_threshold
+        cap = max(1, int(capacity))
+        self._x = np.zeros((3, 3, cap))
+        self._P = np.zeros((6, 3, cap))
+        self._t = np.zeros(cap)
+        self._active = np.zeros(cap, dtype=bool)
+        self._init = np.zeros(cap, dtype=bool)
+        self._masked = np.zeros((cap, len(REASONS)), dtype=np.int64)
+        self._samples = np.zeros((cap, 3), dtype=np.int64)  # updates, late, uninitialised
+        self._stamp = np.zeros(cap, dtype=np.intp)
+        pat = self.model.pattern
+        self._pattern = pat
+
+    # ----------------------------------------------------------------- slots
+    def _grow(self, need: int) -> None:
+        cap = self._t.size
+        if need <= cap:
+            return
+        new = max(need, 2 * cap)
+        def pad(a, axis):
+            shape = list(a.shape)
+            shape[axis] = new - cap
+            return np.concatenate([a, np.zeros(shape, dtype=a.dtype)], axis=axis)
+        self._x = pad(self._x, 2)
+        self._P = pad(self._P, 2)
+        self._t = pad(self._t, 0)
+        self._active = pad(self._active, 0)
+        self._init = pad(self._init, 0)
+        self._masked = pad(self._masked, 0)
+        self._samples = pad(self._samples, 0)
+        self._stamp = pad(self._stamp, 0)
+
+    def add(self, x0: np.ndarray | None = None, P0: np.ndarray | None = None, t0_s: float | None = None) -> int:
+        """Add a vessel; return its slot index.
+
+        Without ``x0`` the vessel initialises from its first sample with a valid
+        position. ``P0`` (9, 9) must be block-diagonal over the three axes.
+        """
+        free = np.flatnonzero(~self._active)
+        if free.size:
+            i = int(free[0])
+        else:
+            i = self._t.size
+            self._grow(i + 1)
+        self._active[i] = True
+        self._init[i] = False
+        self._masked[i] = 0
+        self._samples[i] = 0
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=float).reshape(9)
+            P0 = np.diag(np.asarray(self.config.init.sigma) ** 2) if P0 is None else np.asarray(P0, float)
+            if P0.shape != (9, 9):
+                raise EstimatorShapeError(f"P0 has shape {P0.shape}, expected (9, 9)")
+            blockmask = np.kron(np.eye(3), np.ones((3, 3))).astype(bool)
+            if np.any(P0[~blockmask] != 0.0):
+                raise EstimatorShapeError("P0 must be block-diagonal over the (x, y, yaw) axes")
+            for a in range(3):
+                self._x[:, a, i] = x0[3 * a:3 * a + 3]
+                for n, (r, c) in enumerate(_UNIQUE):
+                    self._P[n, a, i] = P0[3 * a + r, 3 * a + c]
+            self._t[i] = 0.0 if t0_s is None else float(t0_s)
+            self._init[i] = True
+        return i
+
+    def remove(self, index: int) -> None:
+        """Free slot ``index``."""
+        self._check(np.array([index]))
+        self._active[index] = False
+        self._init[index] = False
+
+    @property
+    def indices(self) -> np.ndarray:
+        """Active slot indices, (N,)."""
+        return np.flatnonzero(self._active)
+
+    def _check(self, idx: np.ndarray) -> None:
+        if idx.ndim != 1:
+            raise EstimatorShapeError(f"indices has shape {idx.shape}, expected (B,)")
+        if idx.size and (idx.min() < 0 or idx.max() >= self._t.size or not np.all(self._active[idx])):
+            bad = [int(i) for i in idx if not (0 <= i < self._t.size and self._active[i])]
+            raise EstimatorVesselError(f"indices {bad[:5]} are not active vessel slots")
+
+    def state(self, index: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(x (9,), P (9, 9), t_s)`` of one vessel (P assembled from its blocks)."""
+        self._check(np.array([index]))
+        x = self._x[:, :, index].T.reshape(9).copy()
+        P = np.zeros((9, 9))
+        for a in range(3):
+            for (r, c), n in _UI.items():
+                P[3 * a + r, 3 * a + c] = self._P[n, a, index]
+        return x, P, float(self._t[index])
+
+    def counts(self, index: int) -> dict[str, int]:
+        """Masked components per reason and sample counters of one vessel."""
+        self._check(np.array([index]))
+        out = {name: int(n) for name, n in zip(REASONS, self._masked[index])}
+        out.update(zip(("updates", "late", "uninitialised"), map(int, self._samples[index])))
+        return out
+
+    # ------------------------------------------------------------------ step
+    def step(
+        self,
+        indices: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray | None = None,
+    ) -> FleetStepResult:
+        """Predict each listed vessel to its sample time and fuse its sample.
+
+        Parameters
+        ----------
+        indices : ndarray of int, (B,)
+            Distinct slot indices.
+        t_s : ndarray, (B,)
+            Sample times, s.
+        z : ndarray, (B, 8)
+            Components as in :class:`~estimator.measurement.Measurement` (body accelerations).
+        valid : ndarray of bool, (B, 8)
+        lost : ndarray of bool, (B,), optional
+            Frames lost (all components masked, time still advances).
+        """
+        idx = np.asarray(indices, dtype=np.intp)
+        self._check(idx)
+        B = idx.size
+        t_s = np.asarray(t_s, dtype=float)
+        z = np.asarray(z, dtype=float)
+        valid = np.asarray(valid, dtype=bool)
+        lost = np.zeros(B, dtype=bool) if lost is None else np.asarray(lost, dtype=bool)
+        if t_s.shape != (B,) or z.shape != (B, 8) or valid.shape != (B, 8) or lost.shape != (B,):
+            raise EstimatorShapeError(
+                f"t_s{t_s.shape} z{z.shape} valid{valid.shape} lost{lost.shape} do not match B={B}"
+            )
+        # Distinctness in O(B): with a repeated index the earlier write is overwritten.
+        order = np.arange(B)
+        self._stamp[idx] = order
+        if not np.array_equal(self._stamp[idx], order):
+            raise EstimatorShapeError("indices must be distinct within one step")
+        accepted = np.zeros(B, dtype=bool)
+        late = np.zeros(B, dtype=bool)
+        mask = np.zeros((8, B), dtype=bool)
+        reason = np.zeros((8, B), dtype=np.int8)
+        zT = z.T
+        vT = valid.T
+        ini = self._init[idx]
+        if not np.all(ini):
+            self._initialise(idx, ~ini, zT, vT, lost, t_s, accepted)
+        late = ini & ~(t_s > self._t[idx])
+        self._samples[idx[late], 1] += 1
+        work = ini & ~late
+        if np.all(work):
+            sel = slice(None)
+            widx = idx
+        else:
+            sel = np.flatnonzero(work)
+            widx = idx[sel]
+        if widx.size:
+            m, r = self._predict_update(widx, t_s[sel], zT[:, sel], vT[:, sel], lost[sel])
+            mask[:, sel] = m
+            reason[:, sel] = r
+            accepted[sel] = True
+        return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
+
+    def _initialise(self, idx, which, zT, vT, lost, t_s, accepted) -> None:
+        sel = np.flatnonzero(which)
+        ok, x0, pd0 = initial_state(zT[:, sel], vT[:, sel], lost[sel], self.config, isotropic=True)
+        good = sel[ok]
+        slots = idx[good]
+        self._samples[idx[sel[~ok]], 2] += 1
+        if not slots.size:
+            return
+        x0 = x0[:, ok]
+        pd0 = pd0[:, ok]
+        self._x[:, :, slots] = x0.reshape(3, 3, -1).transpose(1, 0, 2)
+        P = np.zeros((6, 3, slots.size))
+        P[_DIAG] = pd0.reshape(3, 3, -1).transpose(1, 0, 2)
+        self._P[:, :, slots] = P
+        self._t[slots] = t_s[good]
+        self._init[slots] = True
+        self._samples[slots, 0] += 1
+        accepted[good] = True
+
+    def _predict_update(self, idx, t_s, zT, vT, lost):
+        B = idx.size
+        dt = t_s - self._t[idx]
+        X = self._x[:, :, idx]  # (3 comp, 3 axis, B)
+        Pu = self._P[:, :, idx]  # (6, 3, B)
+        Fe, Qe = self.model.entries(dt)
+        pat = self._pattern
+        coef = [[None if pat[i][j] == 1 else Fe.get((i, j)) for j in range(3)] for i in range(3)]
+        cols = [[j for j in range(3) if pat[i][j]] for i in range(3)]
+        Pf = [[Pu[_UI[j, k]] for k in range(3)] for j in range(3)]
+
+        # predict: x = F x ; P = F P Fᵀ + Q, skipping structural zeros and ones
+        xs = [_lin([(coef[i][j], X[j]) for j in cols[i]]) for i in range(3)]
+        FP = [[_lin([(coef[i][j], Pf[j][k]) for j in cols[i]]) for k in range(3)] for i in range(3)]
+        Pn = {}
+        for i, l in _UNIQUE:
+            Pn[i, l] = _lin([(coef[l][k], FP[i][k]) for k in cols[l]]) + Qe[i, l]
+
+        # mask, gate and rotate against the prior (measurement order)
+        hx = np.empty((8, B))
+        pd = np.empty((8, B))
+        for c in range(3):
+            for a in range(3):
+                m = 3 * a + c
+                if m < 8:
+                    hx[m] = xs[c][a]
+                    pd[m] = Pn[c, c][a]
+        prep = prepare(zT, vT, lost, hx, pd, self.config, self.gate_threshold, isotropic=True)
+        maskf = prep.mask.astype(float)
+
+        # sequential scalar updates within each block (diagonal R)
+        for j in range(3):
+            rows = _ROWS[j]
+            if j < 2:
+                Zj, Mj, Rj = prep.z[rows], maskf[rows], prep.r[rows]
+            else:  # α is not measured: the yaw row of the third measurement stays masked
+                Zj = np.zeros((3, B))
+                Mj = np.zeros((3, B))
+                Rj = np.ones((3, B))
+                Zj[:2], Mj[:2], Rj[:2] = prep.z[rows], maskf[rows], prep.r[rows]
+            Pj = [Pn[(a, j) if a <= j else (j, a)] for a in range(3)]
+            s = Pj[j] + Rj
+            w = Mj / s
+            y = Zj - xs[j]
+            if j == 0:
+                y[2] = wrap_angle(y[2])
+            wy = w * y
+            xs = [xs[a] + Pj[a] * wy for a in range(3)]
+            c = w * (2.0 - s * w)
+            cP = [c * Pj[a] for a in range(3)]
+            Pn = {(a, b): Pn[a, b] - cP[a] * Pj[b] for a, b in _UNIQUE}
+        xs[0][2] = wrap_angle(xs[0][2])
+
+        Xo = np.empty((3, 3, B))
+        for a in range(3):
+            Xo[a] = xs[a]
+        Po = np.empty((6, 3, B))
+        for n, ij in enumerate(_UNIQUE):
+            Po[n] = Pn[ij]
+        self._x[:, :, idx] = Xo
+        self._P[:, :, idx] = Po
+        self._t[idx] = t_s
+        self._samples[idx, 0] += 1
+        if not prep.mask.all():
+            flat = prep.reason.astype(np.intp) + (len(REASONS) + 1) * np.arange(B)
+            hist = np.bincount(flat.ravel(), minlength=(len(REASONS) + 1) * B)
+            self._masked[idx] += hist.reshape(B, len(REASONS) + 1)[:, 1:]
+        return prep.mask, prep.reason

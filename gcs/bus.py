@@ -1,0 +1,843 @@
+"""The GCS's Zenoh side: fan the fused fleet state out to any number of consoles.
+
+:class:`FleetBus` is a thin wrapper around one zenoh session. The GCS hands it plain dicts
+(one per vessel estimate, path change or link report); the bus adds the ``schema`` field,
+encodes JSON once and puts it on ``oceano/<fleet>/vessel/<sysid>/<kind>`` through a
+publisher declared once per key with congestion control *drop*, so a slow or stuck console
+costs the caller (the fusion loop) nothing. The latest payload of every key is kept and
+served by queryables, so a console that joins late gets the whole fleet with one
+``get``. A liveliness token per vessel (``.../alive``) tells consoles which vessels the GCS
+considers present. Operator commands arrive as queries on ``oceano/<fleet>/command`` and
+are answered with a JSON envelope ``{"ok": true, "result": {...}}`` or ``{"ok": false,
+"error": {"type": ..., "message": ...}}``; :func:`send_command` is the client side.
+
+Threading: zenoh runs queryable callbacks (and so the command handler) on its own threads,
+never on the caller's asyncio loop. :func:`asyncio_handler` turns a coroutine function into
+a handler that runs on the GCS loop and waits for its result.
+
+Payload contract (all fields optional except ``schema``; what the console reads):
+
+- ``oceano.state/1``: ``sysid``, ``dialect`` ("oceano" | "standard"), ``t_s``, ``x_m``,
+  ``y_m`` (local ENU), ``lat_deg``, ``lon_deg``, ``speed_mps``, ``heading_rad`` (ENU yaw,
+  CCW from east), ``pos_sigma_m`` (or ``sigma_x_m``/``sigma_y_m``), ``mission_index``,
+  ``mission_total`` (or ``progress``, 0..1).
+- ``oceano.path/1``: ``sysid``, ``points`` (list of ``[x_m, y_m]``), ``active_index``.
+- ``oceano.link/1``: ``sysid``, ``loss_fraction`` (0..1) or ``loss_pct``, plus whatever
+  the link statistics hold (airtime, bytes, frames).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import inspect
+import json
+import math
+import threading
+import time
+from collections.abc import Awaitable, Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import zenoh
+
+from gcs.errors import GcsError
+
+#: Payload kinds put per vessel, and the schema each one carries.
+KINDS: tuple[str, ...] = ("state", "path", "link")
+SCHEMAS: Mapping[str, str] = {
+    "state": "oceano.state/1",
+    "path": "oceano.path/1",
+    "link": "oceano.link/1",
+}
+ALIVE = "alive"
+KEY_ROOT = "oceano"
+MODES = ("router", "peer", "client")
+_FORBIDDEN_IN_CHUNK = set("/*$?#")
+
+CommandHandler = Callable[[dict], Mapping[str, Any]]
+
+
+# --------------------------------------------------------------------------- errors
+
+
+class BusError(GcsError):
+    """Root of the errors raised by the Zenoh side of the GCS."""
+
+
+class BusConfigError(BusError, ValueError):
+    """A bus configuration field or ``--cfg`` override is invalid."""
+
+
+class BusOpenError(BusError, ConnectionError):
+    """The zenoh session could not be opened (endpoint busy, router unreachable...)."""
+
+
+class BusClosedError(BusError, RuntimeError):
+    """The bus is used before :meth:`FleetBus.open` or after :meth:`FleetBus.close`."""
+
+
+class BusPayloadError(BusError, TypeError):
+    """A payload cannot be encoded as a JSON object of the expected schema."""
+
+
+class BusKeyError(BusError, ValueError):
+    """A system id or fleet name cannot form a key of the Oceano key space."""
+
+
+class CommandTimeout(BusError, TimeoutError):
+    """No reply to an operator command arrived within the timeout."""
+
+
+class CommandPayloadError(BusError, ValueError):
+    """An operator command is not a JSON object with a non-empty string ``verb``."""
+
+
+class CommandReplyError(BusError, ValueError):
+    """A reply to an operator command is not the expected JSON envelope."""
+
+
+# --------------------------------------------------------------------------- key space
+
+
+def check_fleet(fleet: str) -> str:
+    """Return ``fleet`` if it is one non-empty key chunk without wildcards, else raise."""
+    if not isinstance(fleet, str) or not fleet or _FORBIDDEN_IN_CHUNK & set(fleet):
+        raise BusKeyError(
+            f"fleet={fleet!r}: must be a non-empty string without any of '/*$?#'"
+        )
+    return fleet
+
+
+def check_sysid(sysid: int) -> int:
+    """Return ``sysid`` if it is a MAVLink system id of a vessel (1..255), else raise."""
+    if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
+        raise BusKeyError(f"sysid={sysid!r}: must be an int in 1..255")
+    return sysid
+
+
+def fleet_prefix(fleet: str) -> str:
+    """``oceano/<fleet>``: the prefix of every key of one fleet."""
+    return f"{KEY_ROOT}/{check_fleet(fleet)}"
+
+
+def vessel_key(fleet: str, sysid: int, kind: str) -> str:
+    """``oceano/<fleet>/vessel/<sysid>/<kind>`` for ``kind`` in :data:`KINDS` or ``"alive"``."""
+    if kind not in KINDS and kind != ALIVE:
+        raise BusKeyError(f"kind={kind!r}: must be one of {KINDS + (ALIVE,)}")
+    return f"{fleet_prefix(fleet)}/vessel/{check_sysid(sysid)}/{kind}"
+
+
+def command_key(fleet: str) -> str:
+    """``oceano/<fleet>/command``: where operator commands are sent."""
+    return f"{fleet_prefix(fleet)}/command"
+
+
+def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
+    """Split ``oceano/<fleet>/vessel/<sysid>/<kind>`` into ``(fleet, sysid, kind)``.
+
+    Returns None for any other key (including a sysid that is not a decimal integer).
+    """
+    parts = str(key).split("/")
+    if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "vessel":
+        return None
+    if not parts[3].isdigit():
+        return None
+    return parts[1], int(parts[3]), parts[4]
+
+
+# --------------------------------------------------------------------------- config
+
+
+def parse_cfg_override(text: str) -> tuple[str, str]:
+    """Split a ``--cfg KEY:VALUE`` argument (VALUE is JSON5) at its first colon.
+
+    As in the zenoh examples: ``--cfg 'scouting/multicast/enabled:true'``,
+    ``--cfg 'connect/endpoints:["tcp/10.0.0.1:7447"]'``.
+    """
+    key, sep, value = str(text).partition(":")
+    if not sep or not key or not value:
+        raise BusConfigError(f"--cfg {text!r}: expected KEY:VALUE, e.g. 'mode:\"peer\"'")
+    return key, value
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    """How the GCS (or a console) joins Zenoh.
+
+    The zenoh configuration is layered: the optional zenoh config file, then these fields
+    (they always win over the file), then ``overrides`` (``--cfg KEY:VALUE`` pairs, JSON5
+    values, applied last so they win over everything).
+
+    Attributes
+    ----------
+    fleet : str
+        Key-space prefix ``oceano/<fleet>``; one key chunk, no wildcards.
+    mode : {"router", "peer", "client"}
+        Zenoh mode. The GCS is an embedded router by default; consoles are clients.
+    listen : tuple of str
+        Endpoints to listen on (ignored in client mode, where zenoh does not listen).
+    connect : tuple of str
+        Endpoints to connect to (a ``zenohd`` mesh, or the GCS for a console).
+    multicast_scouting : bool
+        Multicast scouting is off by default so that tests and one-machine runs never
+        join another machine's zenoh. Off also sets ``scouting/delay`` to 0, since there is
+        nothing to wait for, which makes ``open`` return at once instead of after 0.5 s.
+    connect_timeout_s : float or None
+        How long ``open`` keeps trying the ``connect`` endpoints (s); ``math.inf`` waits
+        forever, 0 tries once; None keeps zenoh's default (a client fails at once).
+        Once connected, a client reconnects by itself whenever its router comes back.
+    reconnect_period_s : (float, float) or None
+        Initial and maximum delay between connection attempts (s); doubles in between.
+    config_file : str or None
+        A zenoh JSON5 config file, loaded first.
+    overrides : tuple of (str, str)
+        ``(key, json5_value)`` pairs inserted last (see :func:`parse_cfg_override`).
+    """
+
+    fleet: str = "default"
+    mode: Literal["router", "peer", "client"] = "router"
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    connect_timeout_s: float | None = None
+    reconnect_period_s: tuple[float, float] | None = None
+    config_file: str | None = None
+    overrides: tuple[tuple[str, str], ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        try:
+            check_fleet(self.fleet)
+        except BusKeyError as exc:
+            raise BusConfigError(str(exc)) from None
+        if self.mode not in MODES:
+            raise BusConfigError(f"mode={self.mode!r}: must be one of {MODES}")
+        for name in ("listen", "connect"):
+            value = getattr(self, name)
+            if isinstance(value, str) or not all(isinstance(e, str) and e for e in value):
+                raise BusConfigError(
+                    f"{name}={value!r}: must be a tuple of endpoint strings like "
+                    "'tcp/127.0.0.1:7447'"
+                )
+            object.__setattr__(self, name, tuple(value))
+        if self.mode == "client" and not self.connect:
+            raise BusConfigError("connect=(): a client needs at least one endpoint to connect to")
+        t = self.connect_timeout_s
+        if t is not None and not (t >= 0):
+            raise BusConfigError(f"connect_timeout_s={t!r}: must be >= 0 (math.inf: forever)")
+        p = self.reconnect_period_s
+        if p is not None and not (len(p) == 2 and 0 < p[0] <= p[1] < math.inf):
+            raise BusConfigError(
+                f"reconnect_period_s={p!r}: must be (initial, max) with 0 < initial <= max"
+            )
+        pairs = []
+        for item in self.overrides:
+            if isinstance(item, str):
+                item = parse_cfg_override(item)
+            if len(item) != 2 or not all(isinstance(v, str) and v for v in item):
+                raise BusConfigError(f"overrides item {item!r}: must be (key, json5_value)")
+            pairs.append((item[0], item[1]))
+        object.__setattr__(self, "overrides", tuple(pairs))
+
+    @classmethod
+    def client(
+        cls,
+        connect: tuple[str, ...] | list[str] = ("tcp/127.0.0.1:7447",),
+        *,
+        fleet: str = "default",
+        connect_timeout_s: float | None = 5.0,
+        reconnect_period_s: tuple[float, float] | None = (0.2, 2.0),
+        overrides: tuple = (),
+        config_file: str | None = None,
+    ) -> BusConfig:
+        """A console's configuration: client mode, no listening, quick reconnection."""
+        return cls(fleet=fleet, mode="client", listen=(), connect=tuple(connect),
+                   connect_timeout_s=connect_timeout_s,
+                   reconnect_period_s=reconnect_period_s, overrides=tuple(overrides),
+                   config_file=config_file)
+
+    def to_zenoh(self) -> zenoh.Config:
+        """Build the layered :class:`zenoh.Config` (file → fields → overrides)."""
+        if self.config_file is not None:
+            try:
+                conf = zenoh.Config.from_file(Path(self.config_file))
+            except Exception as exc:  # zenoh raises ZError or OSError-like errors
+                raise BusConfigError(f"config_file={self.config_file!r}: {exc}") from exc
+        else:
+            conf = zenoh.Config()
+        settings: list[tuple[str, str]] = [("mode", json.dumps(self.mode))]
+        if self.mode != "client":
+            settings.append(("listen/endpoints", json.dumps(list(self.listen))))
+        if self.connect:
+            settings.append(("connect/endpoints", json.dumps(list(self.connect))))
+        settings.append(("scouting/multicast/enabled", json.dumps(self.multicast_scouting)))
+        if not self.multicast_scouting:
+            settings.append(("scouting/delay", "0"))
+        if self.connect_timeout_s is not None:
+            ms = -1 if math.isinf(self.connect_timeout_s) else int(self.connect_timeout_s * 1000)
+            settings.append(("connect/timeout_ms", str(ms)))
+            # A client that may retry must not give up at the first refused attempt.
+            settings.append(("connect/exit_on_failure", "true" if ms == 0 else "false"))
+        if self.reconnect_period_s is not None:
+            first, most = self.reconnect_period_s
+            settings.append(("connect/retry", json.dumps({
+                "period_init_ms": max(1, int(first * 1000)),
+                "period_max_ms": max(1, int(most * 1000)),
+                "period_increase_factor": 2,
+            })))
+        for key, value in settings + list(self.overrides):
+            try:
+                conf.insert_json5(key, value)
+            except Exception as exc:
+                raise BusConfigError(f"zenoh config {key}={value}: {exc}") from exc
+        return conf
+
+
+# --------------------------------------------------------------------------- encoding
+
+
+def _json_default(obj: Any) -> Any:
+    # numpy scalars and arrays (the estimator's output) know how to become Python values.
+    tolist = getattr(obj, "tolist", None)
+    if callable(tolist):
+        return tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+_ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False, default=_json_default)
+
+
+def _finite(obj: Any) -> Any:
+    """Copy of ``obj`` with NaN and ±inf replaced by None (JSON has no such numbers)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    tolist = getattr(obj, "tolist", None)
+    if callable(tolist):
+        return _finite(tolist())
+    return obj
+
+
+def encode_payload(kind: str, payload: Mapping[str, Any]) -> tuple[bytes, bool]:
+    """Encode one payload as compact JSON with its ``schema``.
+
+    Returns
+    -------
+    data : bytes
+        UTF-8 JSON object; ``schema`` first when it was added.
+    replaced : bool
+        True when non-finite numbers had to be replaced by ``null``.
+    """
+    if not isinstance(payload, Mapping):
+        raise BusPayloadError(f"{kind} payload: expected a dict, got {type(payload).__name__}")
+    schema = payload.get("schema")
+    if schema is None:
+        payload = {"schema": SCHEMAS[kind], **payload}
+    elif not (isinstance(schema, str) and schema.startswith(f"oceano.{kind}/")):
+        raise BusPayloadError(
+            f"{kind} payload: schema={schema!r} is not an 'oceano.{kind}/<version>' schema"
+        )
+    try:
+        return _ENCODER.encode(payload).encode(), False
+    except ValueError:  # allow_nan=False: a NaN or inf somewhere
+        pass
+    except TypeError as exc:
+        raise BusPayloadError(f"{kind} payload: {exc}") from exc
+    try:
+        return _ENCODER.encode(_finite(payload)).encode(), True
+    except (TypeError, ValueError) as exc:
+        raise BusPayloadError(f"{kind} payload: {exc}") from exc
+
+
+def _error_envelope(exc: BaseException) -> dict:
+    return {"ok": False, "error": {"type": type(exc).__name__, "message": str(exc)}}
+
+
+# --------------------------------------------------------------------------- the bus
+
+
+@dataclass(frozen=True)
+class BusStats:
+    """A snapshot of what a :class:`FleetBus` has done since it was opened."""
+
+    puts_state: int = 0
+    puts_path: int = 0
+    puts_link: int = 0
+    path_unchanged: int = 0
+    nonfinite_replaced: int = 0
+    queries_answered: int = 0
+    replies_sent: int = 0
+    query_errors: int = 0
+    commands_handled: int = 0
+    commands_failed: int = 0
+    alive_tokens: int = 0
+
+
+class _Slot:
+    """One vessel key: its publisher and the latest payload (for the queryable)."""
+
+    __slots__ = ("key", "key_expr", "publisher", "latest")
+
+    def __init__(self, key: str, publisher: zenoh.Publisher) -> None:
+        self.key = key
+        self.key_expr = zenoh.KeyExpr(key)
+        self.publisher = publisher
+        # (json bytes, zenoh timestamp), replaced as one tuple so readers on zenoh
+        # threads never see a payload paired with another payload's timestamp.
+        self.latest: tuple[bytes, zenoh.Timestamp] | None = None
+
+
+class FleetBus:
+    """The GCS's zenoh session: vessel puts, latest-value queryables, liveliness, commands.
+
+    ``FleetBus(config)`` does no I/O; :meth:`open` (or ``with FleetBus(cfg) as bus:``)
+    opens the session and :meth:`close` (or leaving the ``with``) always closes it.
+    The put methods may be called from any thread; they never wait on a subscriber.
+
+    Parameters
+    ----------
+    config : BusConfig
+        Mode, endpoints and fleet name.
+    """
+
+    def __init__(self, config: BusConfig | None = None) -> None:
+        self._config = config if config is not None else BusConfig()
+        self._prefix = fleet_prefix(self._config.fleet)
+        self._session: zenoh.Session | None = None
+        self._closed = False
+        self._lock = threading.Lock()
+        self._slots: dict[tuple[str, int], _Slot] = {}
+        self._tokens: dict[int, zenoh.LivelinessToken] = {}
+        self._queryables: list[zenoh.Queryable] = []
+        self._command_queryable: zenoh.Queryable | None = None
+        self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
+
+    # -- lifecycle ----------------------------------------------------------------
+
+    @property
+    def config(self) -> BusConfig:
+        return self._config
+
+    @property
+    def fleet(self) -> str:
+        return self._config.fleet
+
+    @property
+    def prefix(self) -> str:
+        """``oceano/<fleet>``."""
+        return self._prefix
+
+    @property
+    def session(self) -> zenoh.Session:
+        """The open zenoh session (to declare more entities); raises if not open."""
+        return self._require_open()
+
+    @property
+    def is_open(self) -> bool:
+        return self._session is not None and not self._closed
+
+    def open(self) -> FleetBus:
+        """Open the session and declare the latest-value queryables; returns ``self``."""
+        if self._closed:
+            raise BusClosedError("FleetBus.open: this bus was closed; make a new FleetBus")
+        if self._session is not None:
+            return self
+        conf = self._config.to_zenoh()
+        try:
+            session = zenoh.open(conf)
+        except Exception as exc:
+            c = self._config
+            raise BusOpenError(
+                f"zenoh.open(mode={c.mode!r}, listen={list(c.listen)}, "
+                f"connect={list(c.connect)}): {exc}"
+            ) from exc
+        self._session = session
+        try:
+            for kind in KINDS:
+                self._queryables.append(session.declare_queryable(
+                    f"{self._prefix}/vessel/*/{kind}",
+                    lambda query, kind=kind: self._on_query(kind, query),
+                ))
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self) -> None:
+        """Undeclare everything and close the session. Idempotent, never raises ZError."""
+        if self._closed:
+            return
+        self._closed = True
+        session, self._session = self._session, None
+        with self._lock:
+            tokens = list(self._tokens.values())
+            self._tokens.clear()
+            slots = list(self._slots.values())
+            self._slots.clear()
+        entities = tokens + [s.publisher for s in slots] + self._queryables
+        if self._command_queryable is not None:
+            entities.append(self._command_queryable)
+        self._queryables = []
+        self._command_queryable = None
+        for entity in entities:
+            try:
+                entity.undeclare()
+            except Exception:  # already gone with a dying session: nothing left to free
+                pass
+        if session is not None:
+            session.close()
+
+    def __enter__(self) -> FleetBus:
+        return self.open()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def _require_open(self) -> zenoh.Session:
+        if self._session is None or self._closed:
+            state = "closed" if self._closed else "not open yet"
+            raise BusClosedError(f"FleetBus for fleet {self.fleet!r} is {state}")
+        return self._session
+
+    # -- vessel data --------------------------------------------------------------
+
+    def key(self, sysid: int, kind: str) -> str:
+        """The key of one vessel's ``kind`` (``state``, ``path``, ``link`` or ``alive``)."""
+        return vessel_key(self.fleet, sysid, kind)
+
+    def put_state(self, sysid: int, state: Mapping[str, Any]) -> None:
+        """Put one fused estimate on ``vessel/<sysid>/state`` (call at every estimate)."""
+        self.put(sysid, "state", state)
+
+    def put_path(self, sysid: int, path: Mapping[str, Any]) -> bool:
+        """Put the planned sub-waypoints on ``vessel/<sysid>/path``.
+
+        Returns False (and puts nothing) when the encoded path equals the last one put,
+        so the GCS may call this at every plan without flooding consoles.
+        """
+        return self.put(sysid, "path", path)
+
+    def put_link(self, sysid: int, link: Mapping[str, Any]) -> None:
+        """Put link statistics on ``vessel/<sysid>/link`` (about once a second)."""
+        self.put(sysid, "link", link)
+
+    def put(self, sysid: int, kind: str, payload: Mapping[str, Any]) -> bool:
+        """Encode and put one payload of ``kind``; returns whether it was put.
+
+        Never blocks on the network: the publisher drops when its queue is full.
+
+        Raises
+        ------
+        BusClosedError
+            The bus is not open.
+        BusKeyError, BusPayloadError
+            Bad ``sysid``/``kind``, or a payload that is not a JSON object of that kind.
+        """
+        session = self._require_open()
+        if kind not in KINDS:
+            raise BusKeyError(f"kind={kind!r}: must be one of {KINDS}")
+        slot = self._slots.get((kind, sysid))
+        if slot is None:
+            slot = self._slot(session, kind, sysid)
+        data, replaced = encode_payload(kind, payload)
+        previous = slot.latest
+        if kind == "path" and previous is not None and previous[0] == data:
+            with self._lock:
+                self._counts["path_unchanged"] += 1
+            return False
+        stamp = session.new_timestamp()
+        slot.latest = (data, stamp)
+        try:
+            slot.publisher.put(data, timestamp=stamp)
+        except Exception as exc:
+            if self._closed:
+                raise BusClosedError(f"FleetBus for fleet {self.fleet!r} is closed") from exc
+            raise BusError(f"put on {slot.key}: {exc}") from exc
+        with self._lock:
+            self._counts[f"puts_{kind}"] += 1
+            if replaced:
+                self._counts["nonfinite_replaced"] += 1
+        return True
+
+    def _slot(self, session: zenoh.Session, kind: str, sysid: int) -> _Slot:
+        key = self.key(sysid, kind)
+        with self._lock:
+            slot = self._slots.get((kind, sysid))
+            if slot is None:
+                publisher = session.declare_publisher(
+                    key,
+                    encoding=zenoh.Encoding.APPLICATION_JSON,
+                    congestion_control=zenoh.CongestionControl.DROP,
+                )
+                slot = self._slots[(kind, sysid)] = _Slot(key, publisher)
+        return slot
+
+    def latest(self, sysid: int, kind: str) -> dict | None:
+        """The last payload put for one vessel and kind, decoded; None if none yet."""
+        slot = self._slots.get((kind, sysid))
+        if slot is None or slot.latest is None:
+            return None
+        return json.loads(slot.latest[0])
+
+    def forget(self, sysid: int) -> None:
+        """Drop a vessel's publishers, latest values and token (it left the fleet)."""
+        self.undeclare_alive(sysid)
+        with self._lock:
+            slots = [self._slots.pop((kind, sysid)) for kind in KINDS
+                     if (kind, sysid) in self._slots]
+        for slot in slots:
+            slot.publisher.undeclare()
+
+    def _on_query(self, kind: str, query: zenoh.Query) -> None:
+        # Runs on a zenoh thread. Any exception here would only be logged by zenoh, and
+        # the querier would wait for its timeout: so count it and always finalise.
+        try:
+            asked = query.key_expr
+            with self._lock:
+                slots = [s for (k, _), s in self._slots.items() if k == kind]
+            sent = 0
+            for slot in slots:
+                latest = slot.latest
+                if latest is not None and slot.key_expr.intersects(asked):
+                    query.reply(slot.key, latest[0],
+                                encoding=zenoh.Encoding.APPLICATION_JSON, timestamp=latest[1])
+                    sent += 1
+            with self._lock:
+                self._counts["queries_answered"] += 1
+                self._counts["replies_sent"] += sent
+        except Exception:
+            with self._lock:
+                self._counts["query_errors"] += 1
+        finally:
+            query.drop()
+
+    # -- liveliness -----------------------------------------------------------------
+
+    def declare_alive(self, sysid: int) -> None:
+        """Declare ``vessel/<sysid>/alive`` (the vessel was found). Idempotent."""
+        session = self._require_open()
+        key = self.key(sysid, ALIVE)
+        with self._lock:
+            if sysid in self._tokens:
+                return
+            self._tokens[sysid] = session.liveliness().declare_token(key)
+
+    def undeclare_alive(self, sysid: int) -> None:
+        """Withdraw ``vessel/<sysid>/alive`` (the vessel was declared lost). Idempotent."""
+        with self._lock:
+            token = self._tokens.pop(sysid, None)
+        if token is not None:
+            token.undeclare()
+
+    def alive(self) -> tuple[int, ...]:
+        """System ids whose liveliness token is declared, ascending."""
+        with self._lock:
+            return tuple(sorted(self._tokens))
+
+    # -- operator commands -----------------------------------------------------------
+
+    def serve_commands(self, handler: CommandHandler) -> None:
+        """Answer operator commands on ``oceano/<fleet>/command`` (and ``command/<verb>``).
+
+        ``handler(payload) -> dict`` gets the decoded JSON object of each query, e.g.
+        ``{"verb": "hold", "sysid": 2}``, and returns the result dict. It runs on a zenoh
+        thread, not on the caller's asyncio loop: wrap a coroutine function with
+        :func:`asyncio_handler`. Whatever it raises becomes an error reply; the queryable
+        keeps serving. A query on ``command/<verb>`` without a ``verb`` field gets that
+        verb. Queries with a wildcard key and no payload (a sweep of the key space) are
+        not commands and get no reply.
+        """
+        if not callable(handler):
+            raise BusError(f"serve_commands: handler={handler!r} is not callable")
+        session = self._require_open()
+        if self._command_queryable is not None:
+            raise BusError(f"serve_commands: already serving commands for fleet {self.fleet!r}")
+        self._command_queryable = session.declare_queryable(
+            f"{command_key(self.fleet)}/**", lambda query: self._on_command(handler, query)
+        )
+
+    def _on_command(self, handler: CommandHandler, query: zenoh.Query) -> None:
+        try:
+            asked = str(query.key_expr)
+            concrete = not any(c in asked for c in "*$")
+            raw = query.payload
+            if raw is None and not concrete:
+                return
+            reply_key = asked if concrete else command_key(self.fleet)
+            try:
+                envelope = {"ok": True, "result": self._run_command(handler, asked, raw)}
+                failed = False
+            except Exception as exc:
+                envelope, failed = _error_envelope(exc), True
+            try:
+                data = _ENCODER.encode(envelope).encode()
+            except (TypeError, ValueError) as exc:
+                envelope, failed = _error_envelope(
+                    BusPayloadError(f"command result is not JSON serialisable: {exc}")), True
+                data = _ENCODER.encode(envelope).encode()
+            with self._lock:
+                self._counts["commands_failed" if failed else "commands_handled"] += 1
+            query.reply(reply_key, data, encoding=zenoh.Encoding.APPLICATION_JSON)
+        except Exception:
+            with self._lock:
+                self._counts["query_errors"] += 1
+        finally:
+            query.drop()
+
+    def _run_command(self, handler: CommandHandler, key: str, raw: zenoh.ZBytes | None) -> dict:
+        base = command_key(self.fleet)
+        suffix = key[len(base) + 1:] if key.startswith(base + "/") else ""
+        if raw is None or len(raw) == 0:
+            payload: Any = {}
+        else:
+            try:
+                payload = json.loads(raw.to_bytes())
+            except (UnicodeDecodeError, ValueError) as exc:
+                raise CommandPayloadError(f"command payload is not valid JSON: {exc}") from None
+        if not isinstance(payload, dict):
+            raise CommandPayloadError(
+                f"command payload: expected a JSON object, got {type(payload).__name__}")
+        if suffix and "/" not in suffix:
+            if payload.setdefault("verb", suffix) != suffix:
+                raise CommandPayloadError(
+                    f"command verb={payload['verb']!r} disagrees with key {key!r}")
+        if not isinstance(payload.get("verb"), str) or not payload["verb"]:
+            raise CommandPayloadError(
+                f"command payload: 'verb' must be a non-empty string, got {payload.get('verb')!r}")
+        result = handler(payload)
+        if result is None:
+            result = {}
+        if not isinstance(result, Mapping):
+            raise BusPayloadError(
+                f"command handler returned {type(result).__name__}, expected a dict")
+        return dict(result)
+
+    # -- stats -----------------------------------------------------------------------
+
+    def stats(self) -> BusStats:
+        """A consistent snapshot of the counters."""
+        with self._lock:
+            counts = dict(self._counts)
+            counts["alive_tokens"] = len(self._tokens)
+        return BusStats(**counts)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def asyncio_handler(
+    loop: asyncio.AbstractEventLoop,
+    handler: Callable[[dict], Awaitable[Mapping[str, Any]] | Mapping[str, Any]],
+    timeout_s: float = 5.0,
+) -> CommandHandler:
+    """Wrap ``handler`` so that zenoh's thread runs it on ``loop`` and waits for it.
+
+    ``handler`` may be a coroutine function or a plain function; either way it runs on
+    the loop's thread, so it may touch the GCS's state without locks. The returned callable
+    blocks the calling zenoh thread for at most ``timeout_s`` seconds, then raises
+    :class:`CommandTimeout` (which becomes an error reply) and cancels the work.
+    """
+
+    async def run_on_loop(payload: dict) -> Mapping[str, Any]:
+        result = handler(payload)
+        if inspect.isawaitable(result):
+            result = await result
+        return result
+
+    def call(payload: dict) -> Mapping[str, Any]:
+        try:
+            running = asyncio.get_running_loop()
+        except RuntimeError:
+            running = None
+        if running is loop:
+            raise BusError("asyncio_handler: called on its own loop's thread (would deadlock)")
+        future = asyncio.run_coroutine_threadsafe(run_on_loop(payload), loop)
+        try:
+            return future.result(timeout_s)
+        except concurrent.futures.TimeoutError:
+            future.cancel()
+            raise CommandTimeout(
+                f"command {payload.get('verb')!r}: handler did not finish within {timeout_s} s"
+            ) from None
+
+    return call
+
+
+def send_command(
+    target: FleetBus | zenoh.Session | BusConfig,
+    fleet: str | None,
+    payload: Mapping[str, Any],
+    timeout_s: float = 5.0,
+) -> dict:
+    """Send one operator command and return the GCS's reply envelope.
+
+    Parameters
+    ----------
+    target : FleetBus, zenoh.Session or BusConfig
+        An open bus or session to send through, or a configuration to open (and close) a
+        session for this one command (see :meth:`BusConfig.client`).
+    fleet : str or None
+        Fleet name; None takes the one of ``target`` (a bus or config).
+    payload : dict
+        The command, e.g. ``{"verb": "hold", "sysid": 2}``.
+    timeout_s : float
+        How long to wait for the reply (s).
+
+    Returns
+    -------
+    dict
+        ``{"ok": True, "result": {...}}`` or ``{"ok": False, "error": {"type", "message"}}``.
+
+    Raises
+    ------
+    CommandTimeout
+        No reply within ``timeout_s`` (or no GCS serving commands for that fleet).
+    CommandReplyError
+        The reply is not a JSON envelope.
+    BusOpenError
+        ``target`` is a config and its session cannot be opened.
+    """
+    if fleet is None:
+        if isinstance(target, (FleetBus, BusConfig)):
+            fleet = target.fleet
+        else:
+            raise BusConfigError("send_command: fleet=None needs a FleetBus or BusConfig target")
+    if not (timeout_s > 0):
+        raise BusConfigError(f"timeout_s={timeout_s!r}: must be > 0")
+    if not isinstance(payload, Mapping) or not isinstance(payload.get("verb"), str):
+        raise CommandPayloadError(f"command payload {payload!r}: needs a string 'verb'")
+    key = command_key(fleet)
+    data = _ENCODER.encode(dict(payload)).encode()
+    if isinstance(target, BusConfig):
+        with FleetBus(target) as bus:
+            return _ask(bus.session, key, data, payload, timeout_s)
+    session = target.session if isinstance(target, FleetBus) else target
+    return _ask(session, key, data, payload, timeout_s)
+
+
+def _ask(session: zenoh.Session, key: str, data: bytes, payload: Mapping, timeout_s: float) -> dict:
+    start = time.monotonic()
+    replies = session.get(key, payload=data, encoding=zenoh.Encoding.APPLICATION_JSON,
+                          timeout=timeout_s)
+    for reply in replies:
+        if reply.ok is not None:
+            raw = reply.ok.payload.to_bytes()
+            try:
+                envelope = json.loads(raw)
+            except ValueError as exc:
+                raise CommandReplyError(f"reply on {key} is not JSON: {raw[:80]!r}") from exc
+            if not isinstance(envelope, dict) or not isinstance(envelope.get("ok"), bool):
+                raise CommandReplyError(f"reply on {key} is not an ok/error envelope: {raw[:80]!r}")
+            return envelope
+        err = reply.err
+        return {"ok": False, "error": {"type": "ReplyError",
+                                       "message": err.payload.to_string() if err else ""}}
+    waited = time.monotonic() - start
+    raise CommandTimeout(
+        f"command {payload.get('verb')!r} on {key}: no reply after {waited:.1f} s "
+        f"(timeout {timeout_s} s; is a GCS serving this fleet?)"
+    )

@@ -1,0 +1,72 @@
+"""``oceano command``: send one operator command to the GCS over Zenoh and print the reply.
+
+The command is a JSON object ``{"verb": VERB, "sysid": N, KEY: VALUE...}`` sent as a query
+on ``oceano/<fleet>/command``; the GCS answers ``{"ok": true, "result": {...}}`` or
+``{"ok": false, "error": {"type": ..., "message": ...}}``, printed as one JSON line.
+``--arg KEY=VALUE`` values are read as JSON when they parse (``speed_mps=1.5``,
+``points=[[0,0],[10,5]]``, ``force=true``) and as strings otherwise. Exit status: 0 on an
+ok reply, 1 on an error reply, 2 on a timeout or when the GCS cannot be reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = "command"
+HELP = "send an operator command (hold, resume, ...) to the GCS over Zenoh and print the reply"
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("verb", help="command verb, e.g. hold, resume, status")
+    parser.add_argument("--sysid", type=int, default=None, help="target vessel system id")
+    parser.add_argument("--arg", action="append", default=[], metavar="KEY=VALUE",
+                        help="extra command field; VALUE is JSON if it parses, else a string "
+                             "(repeatable)")
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        help=f"zenoh endpoint of the GCS or a router (repeatable; default "
+                             f"{DEFAULT_ENDPOINT})")
+    parser.add_argument("--fleet", default="default", help="fleet name (default 'default')")
+    parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
+                        help="seconds to wait for the router and then for the reply (default 5)")
+    parser.add_argument("--config", default=None, metavar="FILE", help="zenoh JSON5 config file")
+    parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
+                        help="zenoh config override, VALUE in JSON5 (repeatable)")
+
+
+def parse_args_kv(items: list[str]) -> dict:
+    """``["a=1", "b=x"]`` → ``{"a": 1, "b": "x"}`` (JSON values where they parse)."""
+    import json
+
+    out: dict = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--arg {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import sys
+
+    from gcs.bus import BusConfig, BusError, send_command
+
+    try:
+        payload = {"verb": args.verb, **parse_args_kv(args.arg)}
+        if args.sysid is not None:
+            payload["sysid"] = args.sysid
+        config = BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet,
+                                  connect_timeout_s=args.timeout, overrides=tuple(args.cfg),
+                                  config_file=args.config)
+        reply = send_command(config, None, payload, args.timeout)
+    except (BusError, ValueError) as exc:  # timeout, unreachable GCS, bad --arg or --cfg
+        print(f"oceano command: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(reply, separators=(",", ":")), flush=True)
+    return 0 if reply.get("ok") else 1

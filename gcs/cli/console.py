@@ -1,0 +1,220 @@
+"""``oceano console``: watch a fleet over Zenoh, as a live table or as JSON lines.
+
+The console opens a zenoh session in client mode towards the GCS (or any router of the
+mesh), subscribes to ``oceano/<fleet>/vessel/**`` and to the vessels' liveliness tokens
+(with history, so it learns tokens that already exist), then asks the GCS's queryables for
+the latest state, path and link of every vessel, so a console started late shows the whole
+fleet at once. The table is redrawn about once a second until Ctrl-C or ``--duration``.
+``--once`` prints the table after the initial query and exits. ``--json`` prints one
+compact JSON object per received payload instead, flushed line by line::
+
+    {"key": "oceano/default/vessel/2/state", "via": "sub", "payload": {...}, "recv_wall_s": ...}
+
+``via`` is ``get`` (initial or re-query reply), ``sub`` (a put) or ``liveliness`` (then
+``alive`` replaces ``payload``). If the router goes away the client keeps retrying; when it
+is back, the console re-queries, so paths put while it was away are not missed. Zenoh's own
+logs stay off unless ``--zenoh-log LEVEL`` is given (they go to stdout, RUST_LOG wins).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = "console"
+HELP = "watch a fleet's vessels live over Zenoh (table, --once, or --json lines)"
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        help=f"zenoh endpoint of the GCS or a router (repeatable; default "
+                             f"{DEFAULT_ENDPOINT})")
+    parser.add_argument("--fleet", default="default", help="fleet name (default 'default')")
+    parser.add_argument("--once", action="store_true",
+                        help="print the table after the initial query and exit")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object per received payload instead of the table")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="stop after S seconds (default: until Ctrl-C)")
+    parser.add_argument("--wait", type=float, default=5.0, metavar="S",
+                        help="how long to wait for the router at start and for the initial "
+                             "query's replies (default 5)")
+    parser.add_argument("--refresh", type=float, default=1.0, metavar="S",
+                        help="table redraw period (default 1)")
+    parser.add_argument("--stale-after", type=float, default=5.0, metavar="S",
+                        help="mark a vessel stale when not heard from for S seconds (default 5)")
+    parser.add_argument("--config", default=None, metavar="FILE", help="zenoh JSON5 config file")
+    parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
+                        help="zenoh config override, VALUE in JSON5 (repeatable), e.g. "
+                             "'transport/unicast/lowlatency:true'")
+    parser.add_argument("--zenoh-log", default=None, metavar="LEVEL",
+                        help="enable zenoh's logs at LEVEL (error, warn, info, debug)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import queue
+    import signal
+    import sys
+    import threading
+    import time
+
+    import zenoh
+    import zenoh.handlers
+
+    from gcs.bus import KINDS, BusConfig, BusError, fleet_prefix
+    from gcs.console import FleetView
+
+    if args.zenoh_log:
+        zenoh.init_log_from_env_or(args.zenoh_log)
+    try:
+        overrides = tuple(args.cfg)
+        config = BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet,
+                                  connect_timeout_s=max(0.0, args.wait), overrides=overrides,
+                                  config_file=args.config)
+        conf = config.to_zenoh()
+    except BusError as exc:
+        print(f"oceano console: {exc}", file=sys.stderr)
+        return 2
+    prefix = fleet_prefix(config.fleet)
+    view = FleetView(config.fleet, stale_after_s=args.stale_after)
+    events: queue.Queue = queue.Queue()
+    pending = {"n": 0}
+    pending_lock = threading.Lock()
+
+    def query_done() -> None:
+        with pending_lock:
+            pending["n"] -= 1
+        events.put(("done", None))
+
+    def alive_done() -> None:
+        events.put(("synced", None))
+        query_done()
+
+    def ask(session: zenoh.Session) -> None:
+        selectors = [f"{prefix}/vessel/*/{kind}" for kind in KINDS]
+        with pending_lock:
+            pending["n"] += len(selectors) + 1
+        for selector in selectors:
+            session.get(selector,
+                        zenoh.handlers.Callback(lambda r: events.put(("get", r)), query_done),
+                        target=zenoh.QueryTarget.ALL,
+                        consolidation=zenoh.ConsolidationMode.NONE,
+                        timeout=max(0.1, args.wait))
+        session.liveliness().get(
+            f"{prefix}/vessel/*/alive",
+            zenoh.handlers.Callback(lambda r: events.put(("alive", r)), alive_done),
+            timeout=max(0.1, args.wait))
+
+    def emit(record: dict) -> None:
+        sys.stdout.write(json.dumps(record, separators=(",", ":")) + "\n")
+        sys.stdout.flush()
+
+    def on_sample(via: str, sample: zenoh.Sample, now_s: float) -> None:
+        key = str(sample.key_expr)
+        if sample.kind != zenoh.SampleKind.PUT:
+            return
+        try:
+            payload = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            view.ignored["bad_json"] += 1
+            if args.json:
+                emit({"key": key, "via": via, "payload": None, "error": "bad_json",
+                      "recv_wall_s": now_s})
+            return
+        ts = sample.timestamp
+        stamp = ts.get_time_as_ntp64().as_nanos() if ts is not None else None
+        view.apply(key, payload, now_s, stamp)
+        if args.json:
+            emit({"key": key, "via": via, "payload": payload, "recv_wall_s": now_s})
+
+    def on_alive(key: str, alive: bool, now_s: float) -> None:
+        view.liveliness(key, alive)
+        if args.json:
+            emit({"key": key, "via": "liveliness", "alive": alive, "recv_wall_s": now_s})
+
+    def handle(item: tuple) -> None:
+        what, obj = item
+        now_s = time.time()
+        if what == "sub":
+            on_sample("sub", obj, now_s)
+        elif what == "get" and obj.ok is not None:
+            on_sample("get", obj.ok, now_s)
+        elif what == "live":
+            on_alive(str(obj.key_expr), obj.kind == zenoh.SampleKind.PUT, now_s)
+        elif what == "alive" and obj.ok is not None:
+            on_alive(str(obj.ok.key_expr), True, now_s)
+        elif what == "synced":
+            view.presence_synced()
+        elif what == "transport" and obj.kind == zenoh.SampleKind.PUT:
+            print(f"oceano console: connected to {obj.transport.zid}; querying the fleet",
+                  file=sys.stderr, flush=True)
+            ask(session)
+        elif what == "transport":
+            print(f"oceano console: lost {obj.transport.zid}; retrying",
+                  file=sys.stderr, flush=True)
+
+    def draw(final: bool) -> None:
+        table = view.render(time.time())
+        if sys.stdout.isatty() and not final:
+            sys.stdout.write("\x1b[H\x1b[2J" + table + "\n")
+        else:
+            sys.stdout.write(table + "\n\n")
+        sys.stdout.flush()
+
+    def on_term(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, on_term) if in_main else None
+    try:
+        try:
+            session = zenoh.open(conf)
+        except Exception as exc:
+            print(f"oceano console: cannot connect to {list(config.connect)}: {exc}",
+                  file=sys.stderr)
+            return 2
+        with session:
+            session.declare_subscriber(f"{prefix}/vessel/**", lambda s: events.put(("sub", s)))
+            session.liveliness().declare_subscriber(
+                f"{prefix}/vessel/*/alive", lambda s: events.put(("live", s)), history=True)
+            ask(session)
+            # Learnt after the first query: later transport openings are reconnections.
+            session.info.declare_transport_events_listener(
+                lambda e: events.put(("transport", e)), history=False)
+            start = time.monotonic()
+            deadline = None if args.duration is None else start + args.duration
+            next_draw = start + args.refresh
+            while True:
+                now = time.monotonic()
+                if deadline is not None and now >= deadline:
+                    break
+                if args.once and pending["n"] <= 0 and events.empty():
+                    break
+                wake = [t for t in (deadline, None if args.json else next_draw) if t is not None]
+                timeout = max(0.0, min(wake) - now) if wake else 0.5
+                try:
+                    handle(events.get(timeout=timeout))
+                    while True:
+                        handle(events.get_nowait())
+                except queue.Empty:
+                    pass
+                if not args.json and not args.once and time.monotonic() >= next_draw:
+                    draw(final=False)
+                    next_draw += args.refresh * max(
+                        1, int((time.monotonic() - next_draw) / args.refresh) + 1)
+            if not args.json:
+                draw(final=True)
+    except KeyboardInterrupt:
+        if not args.json:
+            draw(final=True)
+    except BrokenPipeError:
+        # The reader (e.g. `| head`) went away: stop quietly, as Unix tools do.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+    return 0

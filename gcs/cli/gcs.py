@@ -1,0 +1,131 @@
+"""``oceano gcs``: the ground control service on the mothership."""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = "gcs"
+HELP = "run the GCS: fuse the fleet's telemetry, uplink sub-waypoints, publish on Zenoh"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE", help="gcs.toml (see gcs/config.py); flags override it")
+    parser.add_argument("--link", action="append", metavar="URL",
+                        help="MAVLink endpoint (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEV:BAUD); repeatable")
+    parser.add_argument("--fleet", help="fleet name (Zenoh key prefix oceano/<fleet>)")
+    parser.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT",
+                        help="embedded router endpoint (default tcp/127.0.0.1:7447)")
+    parser.add_argument("--zenoh-connect", action="append", metavar="ENDPOINT",
+                        help="join an existing Zenoh router mesh instead of being the router")
+    parser.add_argument("--no-zenoh", action="store_true", help="no Zenoh at all")
+    parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
+                        help="Zenoh configuration override (json5 value), repeatable")
+    parser.add_argument("--mavlink-out", metavar="URL", help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551")
+    parser.add_argument("--tlog", metavar="FILE", help="write every received frame here")
+    parser.add_argument("--states-out", metavar="FILE", help="append every published state as a JSON line")
+    parser.add_argument("--mission", action="append", default=[], metavar="SYSID:FILE",
+                        help="assign a mission file to a vessel when it appears, and start it")
+    parser.add_argument("--lost-after", type=float, metavar="S", help="declare a silent vessel lost after S s")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    parser.add_argument("--summary-out", metavar="FILE", help="write a JSON summary at exit")
+    parser.add_argument("-v", "--verbose", action="store_true")
+
+
+def build_config(args: argparse.Namespace):
+    from dataclasses import replace
+    from pathlib import Path
+
+    from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, load_config
+    from gcs.urls import LinkUrlError, parse_url
+
+    cfg = load_config(args.config) if args.config else GcsConfig()
+    if args.link:
+        links = []
+        for url in args.link:
+            try:
+                parse_url(url)
+            except LinkUrlError as exc:
+                raise ConfigError(f"--link: {exc}") from exc
+            links.append(LinkConfig(url))
+        cfg = replace(cfg, links=tuple(links))
+    if args.fleet:
+        cfg = replace(cfg, fleet=args.fleet)
+    z = cfg.zenoh
+    if args.no_zenoh:
+        z = replace(z, enabled=False)
+    if args.zenoh_listen:
+        z = replace(z, listen=tuple(args.zenoh_listen))
+    if args.zenoh_connect:
+        z = replace(z, mode="peer", connect=tuple(args.zenoh_connect), listen=tuple(args.zenoh_listen or ()))
+    if args.cfg:
+        z = replace(z, overrides=tuple(args.cfg))
+    cfg = replace(cfg, zenoh=z)
+    for name in ("mavlink_out", "tlog", "states_out"):
+        if getattr(args, name):
+            cfg = replace(cfg, **{name: getattr(args, name)})
+    if args.lost_after is not None:
+        if not args.lost_after > 0:
+            raise ConfigError(f"--lost-after {args.lost_after}: must be positive")
+        cfg = replace(cfg, lost_after_s=args.lost_after)
+    missions = list(cfg.missions)
+    for spec in args.mission:
+        sysid, sep, file = spec.partition(":")
+        if not sep or not sysid.isdigit() or not Path(file).exists():
+            raise ConfigError(f"--mission {spec!r}: expected SYSID:FILE with an existing file")
+        missions.append(MissionConfig(int(sysid), file))
+    return replace(cfg, missions=tuple(missions))
+
+
+def run(args: argparse.Namespace) -> int:
+    import asyncio
+    import json
+    import logging
+    import signal
+    import sys
+
+    from gcs.errors import GcsError
+
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        cfg = build_config(args)
+    except GcsError as exc:
+        print(f"oceano gcs: {exc}", file=sys.stderr)
+        return 2
+    return asyncio.run(_main(cfg, args.duration, args.summary_out))
+
+
+async def _main(cfg, duration: float | None, summary_out: str | None) -> int:
+    import asyncio
+    import contextlib
+    import json
+    import signal
+    import sys
+
+    from gcs.errors import GcsError
+    from gcs.service import GcsService
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):
+            loop.add_signal_handler(sig, stop.set)
+    if duration is not None:
+        loop.call_later(duration, stop.set)
+    bus_cm = contextlib.nullcontext(None)
+    if cfg.zenoh.enabled:
+        from gcs.bus import BusConfig, FleetBus
+
+        bus_cm = FleetBus(BusConfig(fleet=cfg.fleet, mode=cfg.zenoh.mode, listen=cfg.zenoh.listen,
+                                    connect=cfg.zenoh.connect, overrides=cfg.zenoh.overrides))
+    try:
+        with bus_cm as bus:
+            service = GcsService(cfg, bus=bus)
+            await service.run(stop)
+    except GcsError as exc:
+        print(f"oceano gcs: {exc}", file=sys.stderr)
+        return 2
+    if summary_out:
+        with open(summary_out, "w") as f:
+            json.dump(service.summary(), f, indent=2, default=str)
+    return 0

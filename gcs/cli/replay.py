@@ -1,0 +1,43 @@
+"""``oceano replay FILE.tlog``: run the fusion again from a tlog."""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = "replay"
+HELP = "run the fusion again from a .tlog and print the fused states (JSON lines) or a summary"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("tlog", help="a .tlog written by oceano gcs (or any MAVLink tlog)")
+    parser.add_argument("--config", help="gcs.toml used for the run (its origin and fleet name)")
+    parser.add_argument("--states", action="store_true", help="print every fused state as a JSON line")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import sys
+
+    from gcs.config import ConfigError, load_config
+    from gcs.replay import replay_states
+    from gcs.service import core_config
+    from gcs.tlog import TlogError
+
+    try:
+        cfg = core_config(load_config(args.config)) if args.config else None
+        per: dict[int, dict] = {}
+        n = 0
+        for payload in replay_states(args.tlog, *([cfg] if cfg else [])):
+            n += 1
+            per[payload["sysid"]] = payload
+            if args.states:
+                print(json.dumps(payload, separators=(",", ":")))
+    except (ConfigError, TlogError, OSError) as exc:
+        print(f"oceano replay: {exc}", file=sys.stderr)
+        return 2
+    if not args.states:
+        print(f"{n} fused states from {args.tlog}")
+        for sysid, p in sorted(per.items()):
+            print(f"  vessel {sysid}: last at t={p['t_s']:.1f} s  x={p['x_m']:.2f} y={p['y_m']:.2f} m  "
+                  f"sigma={p['sigma_pos_m']:.2f} m")
+    return 0

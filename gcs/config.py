@@ -1,0 +1,236 @@
+"""Typed, immutable GCS configuration: a TOML file, then command-line flags on top.
+
+Example ``gcs.toml``::
+
+    fleet = "limfjord"
+    tlog = "gcs.tlog"                      # every received frame, before processing
+
+    [origin]                               # the mission origin of the fleet's local ENU frame
+    lat_deg = 57.0525
+    lon_deg = 9.9270
+
+    [[link]]                               # one or more MAVLink endpoints
+    url = "udpin:0.0.0.0:14550"            # udpin / udpout / serial:/dev/ttyUSB0:57600
+    kind = "oceano"                        # or "standard" (stock autopilots)
+
+    [zenoh]
+    mode = "router"                        # embedded router; or "peer" / "client"
+    listen = ["tcp/127.0.0.1:7447"]
+    connect = []                           # an existing zenohd mesh
+
+    [mavlink_out]
+    url = "udpout:127.0.0.1:14551"         # where QGroundControl / MAVProxy listen
+
+    [radio]
+    baud = 9600
+    rate_hz = 5.0
+    cycle_s = 1.0
+    uplink_reserve = 0.15
+
+    [registry]
+    lost_after_s = 3.0
+
+    [planner]
+    spacing_m = 2.0
+    window_points = 20
+
+    [[mission]]                            # missions assigned when a vessel appears
+    sysid = 1
+    file = "planner/data/limfjord_mission.toml"   # relative to this file
+    offset_m = [0.0, 0.0]
+    start = true
+
+Every error names the file and the key (:class:`ConfigError`), before anything starts.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from planner import GeoOrigin
+
+from .errors import GcsError
+from .urls import LinkUrlError, parse_url
+
+
+class ConfigError(GcsError, ValueError):
+    """A configuration value is missing, of the wrong type or out of range."""
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    url: str
+    kind: str = "oceano"
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    sysid: int
+    file: str
+    offset_m: tuple[float, float] = (0.0, 0.0)
+    start: bool = True
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    enabled: bool = True
+    mode: str = "router"
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    connect: tuple[str, ...] = ()
+    overrides: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class GcsConfig:
+    fleet: str = "default"
+    origin: GeoOrigin = GeoOrigin(57.0525, 9.9270, 0.0)
+    links: tuple[LinkConfig, ...] = (LinkConfig("udpin:0.0.0.0:14550"),)
+    zenoh: ZenohConfig = ZenohConfig()
+    mavlink_out: str | None = None
+    tlog: str | None = None
+    baud: int = 9600
+    rate_hz: float = 5.0
+    cycle_s: float = 1.0
+    uplink_reserve: float = 0.15
+    lost_after_s: float = 3.0
+    spacing_m: float = 2.0
+    window_points: int = 20
+    missions: tuple[MissionConfig, ...] = ()
+    states_out: str | None = None  # JSON lines of every published state (for replay checks)
+    source: str = "<defaults>"
+
+
+_TOP_KEYS = {"fleet", "tlog", "origin", "link", "zenoh", "mavlink_out", "radio", "registry", "planner", "mission",
+             "states_out"}
+
+
+def _get(table: dict, key: str, kinds: type | tuple[type, ...], where: str, default: Any = None,
+         check=None, allowed: str = "") -> Any:
+    if key not in table:
+        return default
+    value = table[key]
+    if isinstance(value, bool) and bool not in (kinds if isinstance(kinds, tuple) else (kinds,)):
+        raise ConfigError(f"{where}.{key} = {value!r}: expected {allowed or kinds}")
+    if not isinstance(value, kinds):
+        raise ConfigError(f"{where}.{key} = {value!r}: expected {allowed or getattr(kinds, '__name__', kinds)}")
+    if check is not None and not check(value):
+        raise ConfigError(f"{where}.{key} = {value!r}: expected {allowed}")
+    return value
+
+
+def load_config(path: str | Path) -> GcsConfig:
+    """Read a ``gcs.toml``; raises :class:`ConfigError` naming the file, line or key."""
+    p = Path(path)
+    try:
+        doc = tomllib.loads(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: {exc}") from exc
+    return config_from_dict(doc, str(p), base=p.parent)
+
+
+def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None) -> GcsConfig:
+    w = source
+    unknown = set(doc) - _TOP_KEYS
+    if unknown:
+        raise ConfigError(f"{w}: unknown key(s) {sorted(unknown)} (known: {sorted(_TOP_KEYS)})")
+    pos = lambda v: v > 0  # noqa: E731
+    kw: dict[str, Any] = {"source": source}
+    kw["fleet"] = _get(doc, "fleet", str, w, "default", lambda s: s and "/" not in s and "*" not in s,
+                       "a name without '/' or '*'")
+    if "tlog" in doc:
+        kw["tlog"] = str(_resolve(base, _get(doc, "tlog", str, w)))
+    if "states_out" in doc:
+        kw["states_out"] = str(_resolve(base, _get(doc, "states_out", str, w)))
+    if "origin" in doc:
+        o = _get(doc, "origin", dict, w, allowed="a table")
+        ow = f"{w}: origin"
+        lat = _get(o, "lat_deg", (int, float), ow, None, lambda v: -90 <= v <= 90, "latitude in [-90, 90]")
+        lon = _get(o, "lon_deg", (int, float), ow, None, lambda v: -180 <= v <= 180, "longitude in [-180, 180]")
+        if lat is None or lon is None:
+            raise ConfigError(f"{ow}: needs lat_deg and lon_deg")
+        kw["origin"] = GeoOrigin(float(lat), float(lon), float(_get(o, "alt_m", (int, float), ow, 0.0)))
+    if "link" in doc:
+        links = _get(doc, "link", list, w, allowed="an array of [[link]] tables")
+        out = []
+        for i, item in enumerate(links):
+            lw = f"{w}: link[{i}]"
+            if not isinstance(item, dict) or "url" not in item:
+                raise ConfigError(f"{lw}: needs url = \"udpin:HOST:PORT\" (or udpout:, serial:)")
+            url = _get(item, "url", str, lw)
+            try:
+                parse_url(url)
+            except LinkUrlError as exc:
+                raise ConfigError(f"{lw}.url: {exc}") from exc
+            kind = _get(item, "kind", str, lw, "oceano", lambda k: k in ("oceano", "standard"), "oceano or standard")
+            out.append(LinkConfig(url, kind))
+        if not out:
+            raise ConfigError(f"{w}: link: at least one link is needed")
+        kw["links"] = tuple(out)
+    if "zenoh" in doc:
+        z = _get(doc, "zenoh", dict, w, allowed="a table")
+        zw = f"{w}: zenoh"
+        kw["zenoh"] = ZenohConfig(
+            enabled=_get(z, "enabled", bool, zw, True),
+            mode=_get(z, "mode", str, zw, "router", lambda m: m in ("router", "peer", "client"),
+                      "router, peer or client"),
+            listen=tuple(_get(z, "listen", list, zw, ["tcp/127.0.0.1:7447"])),
+            connect=tuple(_get(z, "connect", list, zw, [])),
+        )
+    if "mavlink_out" in doc:
+        m = _get(doc, "mavlink_out", dict, w, allowed="a table with url")
+        url = _get(m, "url", str, f"{w}: mavlink_out")
+        try:
+            parse_url(url)
+        except LinkUrlError as exc:
+            raise ConfigError(f"{w}: mavlink_out.url: {exc}") from exc
+        kw["mavlink_out"] = url
+    if "radio" in doc:
+        r = _get(doc, "radio", dict, w, allowed="a table")
+        rw = f"{w}: radio"
+        kw["baud"] = _get(r, "baud", int, rw, 9600, pos, "a positive integer")
+        kw["rate_hz"] = float(_get(r, "rate_hz", (int, float), rw, 5.0, pos, "a positive number"))
+        kw["cycle_s"] = float(_get(r, "cycle_s", (int, float), rw, 1.0, pos, "a positive number"))
+        kw["uplink_reserve"] = float(_get(r, "uplink_reserve", (int, float), rw, 0.15, lambda v: 0 <= v < 1,
+                                          "a fraction in [0, 1)"))
+    if "registry" in doc:
+        r = _get(doc, "registry", dict, w, allowed="a table")
+        kw["lost_after_s"] = float(_get(r, "lost_after_s", (int, float), f"{w}: registry", 3.0, pos,
+                                        "a positive number of seconds"))
+    if "planner" in doc:
+        r = _get(doc, "planner", dict, w, allowed="a table")
+        pw = f"{w}: planner"
+        kw["spacing_m"] = float(_get(r, "spacing_m", (int, float), pw, 2.0, pos, "a positive distance"))
+        kw["window_points"] = _get(r, "window_points", int, pw, 20, lambda v: 1 <= v <= 40, "1 to 40")
+    if "mission" in doc:
+        items = _get(doc, "mission", list, w, allowed="an array of [[mission]] tables")
+        out_m = []
+        for i, item in enumerate(items):
+            mw = f"{w}: mission[{i}]"
+            if not isinstance(item, dict):
+                raise ConfigError(f"{mw}: expected a table")
+            sysid = _get(item, "sysid", int, mw, None, lambda v: 1 <= v <= 254, "a system id in [1, 254]")
+            file = _get(item, "file", str, mw)
+            if sysid is None or file is None:
+                raise ConfigError(f"{mw}: needs sysid and file")
+            path = _resolve(base, file)
+            if not path.exists():
+                raise ConfigError(f"{mw}.file = {file!r}: no such file ({path})")
+            off = _get(item, "offset_m", list, mw, [0.0, 0.0], lambda v: len(v) == 2, "[east_m, north_m]")
+            out_m.append(MissionConfig(sysid, str(path), (float(off[0]), float(off[1])),
+                                       _get(item, "start", bool, mw, True)))
+        kw["missions"] = tuple(out_m)
+    return GcsConfig(**kw)
+
+
+def _resolve(base: Path | None, value: str) -> Path:
+    p = Path(value)
+    return p if p.is_absolute() or base is None else base / p
+
+
+__all__ = ["ConfigError", "GcsConfig", "LinkConfig", "MissionConfig", "ZenohConfig", "config_from_dict",
+           "load_config"]

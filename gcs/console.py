@@ -1,0 +1,216 @@
+"""The operator console's model: the fleet as the Zenoh payloads describe it.
+
+:class:`FleetView` is sans-IO: the caller (``oceano console``) decodes what zenoh delivers
+and feeds it here with :meth:`FleetView.apply` and :meth:`FleetView.liveliness`, passing the
+wall clock in; :meth:`FleetView.render` turns the latest state, link and path of every
+vessel into a fixed-width table. Payloads of an unknown schema (another version, another
+kind), keys outside the fleet's key space and non-object payloads are counted and ignored,
+so a newer GCS never crashes an older console. The fields read are listed in
+:mod:`gcs.bus`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+from gcs.bus import ALIVE, KINDS, SCHEMAS, check_fleet, parse_vessel_key
+
+_COLUMNS = (
+    # (title, width); numbers right-aligned, text left-aligned.
+    ("sysid", 5), ("kind", 8), ("x_m", 9), ("y_m", 9), ("lat_deg", 11), ("lon_deg", 12),
+    ("spd_m/s", 7), ("hdg_deg", 7), ("sig_m", 6), ("loss_%", 6), ("mission", 13),
+    ("seen_s", 7), ("status", 6),
+)
+_LEFT = {"kind", "status", "mission"}
+
+
+@dataclass
+class VesselView:
+    """What the console knows about one vessel."""
+
+    sysid: int
+    state: dict | None = None
+    path: dict | None = None
+    link: dict | None = None
+    alive: bool | None = None
+    last_seen_s: float | None = None
+    #: Per kind, the order stamp (e.g. zenoh timestamp in ns) of the payload held.
+    stamps: dict[str, int] = field(default_factory=dict)
+
+
+def _num(payload: dict | None, *names: str) -> float | None:
+    if not payload:
+        return None
+    for name in names:
+        value = payload.get(name)
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            return float(value)
+    return None
+
+
+def compass_deg(heading_rad: float) -> float:
+    """ENU yaw (rad, CCW from east) → compass heading (deg, clockwise from north, [0, 360))."""
+    deg = (90.0 - math.degrees(heading_rad)) % 360.0
+    return 0.0 if deg >= 359.95 else deg
+
+
+def _fmt(value: float | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+class FleetView:
+    """Latest state, path, link and presence of every vessel of one fleet.
+
+    Parameters
+    ----------
+    fleet : str
+        Only keys under ``oceano/<fleet>/`` are applied; others are counted as foreign.
+    stale_after_s : float
+        A vessel not heard from for longer than this (s) shows ``stale`` instead of
+        ``alive`` (its liveliness token may outlive a stuck GCS loop).
+    """
+
+    def __init__(self, fleet: str = "default", stale_after_s: float = 5.0) -> None:
+        self.fleet = check_fleet(fleet)
+        self.stale_after_s = float(stale_after_s)
+        self.vessels: dict[int, VesselView] = {}
+        #: Ignored payloads by reason: ``schema:<value>``, ``foreign_key``, ``not_object``,
+        #: ``stale`` (older than the one held).
+        self.ignored: Counter[str] = Counter()
+        self.applied = 0
+        #: Set by :meth:`presence_synced` once the caller has the full set of tokens.
+        self.presence_known = False
+
+    def _vessel(self, sysid: int) -> VesselView:
+        view = self.vessels.get(sysid)
+        if view is None:
+            view = self.vessels[sysid] = VesselView(sysid)
+        return view
+
+    def apply(self, key: str, payload: Any, now_s: float, stamp: int | None = None) -> bool:
+        """Take one decoded payload received on ``key`` at wall time ``now_s`` (s).
+
+        ``stamp`` orders payloads of one key (the zenoh timestamp, as ns): a payload with a
+        smaller stamp than the one held is older (a late query reply racing a newer put)
+        and is ignored. Returns whether the payload was applied.
+        """
+        parsed = parse_vessel_key(key)
+        if parsed is None or parsed[0] != self.fleet or parsed[2] not in KINDS:
+            self.ignored["foreign_key"] += 1
+            return False
+        _, sysid, kind = parsed
+        if not isinstance(payload, dict):
+            self.ignored["not_object"] += 1
+            return False
+        schema = payload.get("schema")
+        if schema != SCHEMAS[kind]:
+            self.ignored[f"schema:{schema}"] += 1
+            return False
+        view = self._vessel(sysid)
+        if stamp is not None:
+            held = view.stamps.get(kind)
+            if held is not None and stamp < held:
+                self.ignored["stale"] += 1
+                return False
+            view.stamps[kind] = stamp
+        setattr(view, kind, payload)
+        view.last_seen_s = now_s if view.last_seen_s is None else max(view.last_seen_s, now_s)
+        self.applied += 1
+        return True
+
+    def liveliness(self, key: str, alive: bool) -> bool:
+        """A liveliness token ``vessel/<sysid>/alive`` appeared (True) or went (False)."""
+        parsed = parse_vessel_key(key)
+        if parsed is None or parsed[0] != self.fleet or parsed[2] != ALIVE:
+            self.ignored["foreign_key"] += 1
+            return False
+        self._vessel(parsed[1]).alive = bool(alive)
+        return True
+
+    def presence_synced(self) -> None:
+        """The caller has learnt every existing token (its liveliness query is complete).
+
+        From then on a vessel without a token is shown ``lost``: the GCS withdrew it (or
+        the GCS is gone), rather than ``-`` (presence not known yet).
+        """
+        self.presence_known = True
+
+    @property
+    def unknown_schema(self) -> int:
+        """How many payloads were ignored for their schema."""
+        return sum(n for reason, n in self.ignored.items() if reason.startswith("schema:"))
+
+    def status(self, view: VesselView, now_s: float) -> str:
+        """``alive``, ``lost`` (token withdrawn, or none after :meth:`presence_synced`), ``stale`` (token held, data old) or ``-``."""
+        if view.alive is False or (view.alive is None and self.presence_known):
+            return "lost"
+        if view.last_seen_s is not None and now_s - view.last_seen_s > self.stale_after_s:
+            return "stale"
+        return "alive" if view.alive else "-"
+
+    @staticmethod
+    def mission(view: VesselView) -> str:
+        """``index/total pct%`` from the state, else the path's active index; or ``-``."""
+        index = _num(view.state, "mission_index")
+        total = _num(view.state, "mission_total")
+        if index is None and view.path:
+            index = _num(view.path, "active_index")
+            points = view.path.get("points")
+            total = float(len(points)) if isinstance(points, list) else _num(view.path, "count")
+        if index is not None and total:
+            return f"{int(index)}/{int(total)} {100.0 * index / total:3.0f}%"
+        progress = _num(view.state, "progress")
+        return "-" if progress is None else f"{100.0 * progress:.0f}%"
+
+    def row(self, view: VesselView, now_s: float) -> tuple[str, ...]:
+        """The table cells of one vessel, formatted, in :data:`_COLUMNS` order."""
+        s = view.state
+        heading = _num(s, "heading_rad")
+        sigma = _num(s, "pos_sigma_m")
+        if sigma is None:
+            sx, sy = _num(s, "sigma_x_m"), _num(s, "sigma_y_m")
+            if sx is not None and sy is not None:
+                sigma = math.sqrt(0.5 * (sx * sx + sy * sy))  # RMS per axis
+        loss = _num(view.link, "loss_pct")
+        if loss is None:
+            fraction = _num(view.link, "loss_fraction")
+            loss = None if fraction is None else 100.0 * fraction
+        kind = (s or {}).get("dialect") or (s or {}).get("kind")
+        seen = None if view.last_seen_s is None else max(0.0, now_s - view.last_seen_s)
+        return (
+            str(view.sysid),
+            str(kind)[:8] if kind else "-",
+            _fmt(_num(s, "x_m"), ".1f"),
+            _fmt(_num(s, "y_m"), ".1f"),
+            _fmt(_num(s, "lat_deg"), ".6f"),
+            _fmt(_num(s, "lon_deg"), ".6f"),
+            _fmt(_num(s, "speed_mps"), ".2f"),
+            "-" if heading is None else f"{compass_deg(heading):.1f}",
+            _fmt(sigma, ".2f"),
+            _fmt(loss, ".1f"),
+            self.mission(view),
+            _fmt(seen, ".1f"),
+            self.status(view, now_s),
+        )
+
+    def render(self, now_s: float) -> str:
+        """The fleet as a fixed-width table at wall time ``now_s`` (s), one row per vessel."""
+        def line(cells: tuple[str, ...]) -> str:
+            out = []
+            for (title, width), cell in zip(_COLUMNS, cells):
+                out.append(cell.ljust(width) if title in _LEFT else cell.rjust(width))
+            return " ".join(out).rstrip()
+
+        lines = [
+            f"oceano fleet {self.fleet!r}: {len(self.vessels)} vessel(s); "
+            "x/y local ENU (m); hdg compass (deg, 0 = north, clockwise)",
+            line(tuple(title for title, _ in _COLUMNS)),
+        ]
+        lines += [line(self.row(self.vessels[k], now_s)) for k in sorted(self.vessels)]
+        if self.ignored:
+            parts = ", ".join(f"{reason} {n}" for reason, n in sorted(self.ignored.items()))
+            lines.append(f"ignored: {parts}")
+        return "\n".join(lines)

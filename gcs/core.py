@@ -1,0 +1,584 @@
+"""The GCS protocol core: link bytes in, fused states and uplink frames out (sans-IO).
+
+:class:`GcsCore` owns the fleet's picture and the channel's airtime. Transports hand it the
+bytes they received (``receive``) and call ``tick`` often; both return :class:`Action` values
+for the service to carry out: frames to send, payloads to publish, liveliness changes,
+notices. Operator commands (``command``) take and return plain dicts. Nothing here touches a
+socket, a clock or Zenoh, so every rule is testable on a simulated clock.
+
+The channel is time-divided (:mod:`gcs.linkplan`): each cycle starts with the GCS HEARTBEAT
+beacon, followed by the GCS's uplink (origin, link plans, commands, sub-waypoint windows,
+guidance, at most what the GCS slot holds), then every vessel's slot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dialect import messages as dm
+from dialect._generated import oceano as mav
+from dialect.errors import DialectError
+from dialect.stream import BadFrame, Encoder, Frame, FrameParser
+from planner import GeoOrigin, VehicleLimits, load_mission, plan_mission, plan_path
+from planner.errors import PlannerError
+
+from .errors import GcsError
+from .fusion import FusedState, Fusion
+from .linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
+from .registry import DuplicateSysid, Registry, VesselFound, VesselLost
+from .uplink import CommandUplink, PathUplink, UplinkFailed, UplinkTiming
+
+SCHEMA_STATE = "oceano.state/1"
+SCHEMA_PATH = "oceano.path/1"
+SCHEMA_LINK = "oceano.link/1"
+ROVER_MODES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL",
+               12: "SMART_RTL", 15: "GUIDED"}
+MODE_AUTO, MODE_HOLD = 10, 4
+
+
+class CommandError(GcsError, ValueError):
+    """An operator command that cannot be carried out; says which and why."""
+
+
+# ------------------------------------------------------------------------------ actions
+@dataclass(frozen=True)
+class Send:
+    link: str
+    addr: object
+    data: bytes
+
+
+@dataclass(frozen=True)
+class Publish:
+    what: str  # "state" | "path" | "link"
+    sysid: int
+    payload: dict
+
+
+@dataclass(frozen=True)
+class Alive:
+    sysid: int
+    alive: bool
+
+
+@dataclass(frozen=True)
+class Notice:
+    level: str  # "info" | "warning" | "error"
+    text: str
+    sysid: int | None = None
+
+
+Action = Send | Publish | Alive | Notice
+
+
+@dataclass(frozen=True)
+class CoreConfig:
+    """Tuning of the core; every time is seconds, every distance metres."""
+
+    fleet: str = "default"
+    origin: GeoOrigin = GeoOrigin(57.0525, 9.9270, 0.0)
+    lost_after_s: float = 3.0
+    baud: int = 9600
+    rate_hz: float = 5.0
+    cycle_s: float = 1.0
+    uplink_reserve: float = 0.15
+    spacing_m: float = 2.0
+    window_points: int = 20
+    lookahead_points: int = 30
+    limits: VehicleLimits = VehicleLimits()
+    timing: UplinkTiming = UplinkTiming()
+    link_stats_period_s: float = 1.0
+
+
+@dataclass
+class Acked:
+    """An uplink message retried until an OCEANO_ACK names its id and reference."""
+
+    message: object
+    msgid: int
+    ref: int
+    sent_at: float = -math.inf
+    retries: int = 0
+    done: bool = False
+
+
+@dataclass
+class Vessel:
+    sysid: int
+    kind: str = "oceano"
+    mode: int | None = None
+    armed: bool = False
+    system_status: int = 0
+    mav_type: int = 0
+    fused: FusedState | None = None
+    samples: int = 0
+    setup: list[Acked] = field(default_factory=list)
+    commands: CommandUplink | None = None
+    path: PathUplink | None = None
+    path_payload: dict | None = None
+    next_path_id: int = 1
+    plan_id_acked: int = -1
+    last_link_pub: float = -math.inf
+    reached: int = -1
+    bad_decode: int = 0
+    last_boot_ms: int = -1
+
+
+class GcsCore:
+    """Sans-IO GCS: see the module docstring."""
+
+    def __init__(self, config: CoreConfig = CoreConfig(), fusion: Fusion | None = None) -> None:
+        self.config = config
+        self.registry = Registry(lost_after_s=config.lost_after_s)
+        self.fusion = fusion or Fusion()
+        self.vessels: dict[int, Vessel] = {}
+        self._parsers: dict[str, FrameParser] = {}
+        self._encoder = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID)
+        self.plan: ChannelPlan | None = None
+        self._plan_id = 0
+        self._next_cycle_s: float | None = None
+        self._rr = 0  # round-robin start of the uplink
+        self.stats = {"frames": 0, "bad_frames": 0, "samples": 0, "decode_errors": 0, "uplink_bytes": 0,
+                      "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0}
+
+    # -------------------------------------------------------------------- links
+    def add_link(self, name: str, datagram: bool = True) -> None:
+        self._parsers[name] = FrameParser(datagram=datagram)
+
+    def parser(self, link: str) -> FrameParser:
+        if link not in self._parsers:
+            self.add_link(link)
+        return self._parsers[link]
+
+    # ------------------------------------------------------------------ receive
+    def receive(self, link: str, addr: object, data: bytes, now_s: float) -> list[Action]:
+        """Bytes from a link (one datagram, or a serial read)."""
+        actions: list[Action] = []
+        pending: dict[int, list[dm.VesselSample]] = {}
+        for event in self.parser(link).feed(data):
+            if isinstance(event, BadFrame):
+                self.stats["bad_frames"] += event.kind.value != "garbage"
+                continue
+            self._frame(link, addr, event, now_s, pending, actions)
+        if pending:
+            actions.extend(self._fuse(pending))
+        return actions
+
+    def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
+        if f.sysid == dm.GCS_SYSTEM_ID or f.sysid == 0:
+            return  # our own beacon echoed, or another GCS
+        msg = f.message
+        msgid = f.msgid
+        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mav.MAV_TYPE_GCS:
+            return
+        self.stats["frames"] += 1
+        for ev in self.registry.seen(f.sysid, f.compid, f.seq, link, addr, now_s):
+            actions.extend(self._registry_event(ev, now_s))
+        v = self.vessels.get(f.sysid)
+        if v is None:
+            return
+        try:
+            if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
+                v.mode = msg.custom_mode
+                v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+                v.system_status = msg.system_status
+                v.mav_type = msg.type
+            elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH):
+                value = dm.from_mavlink(msg)
+                samples = value.samples if isinstance(value, dm.SampleBatch) else (value,)
+                first = samples[0].time_boot_ms
+                if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
+                    self.fusion.reset(v.sysid)  # the vessel rebooted: its clock started again
+                    actions.append(Notice("warning", f"vessel {v.sysid} clock went back: estimate restarted",
+                                          v.sysid))
+                v.last_boot_ms = samples[-1].time_boot_ms
+                pending.setdefault(v.sysid, []).extend(samples)
+            elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
+                ack = dm.PathAck.from_mavlink(msg)
+                if v.path is not None:
+                    v.path.on_ack(ack, now_s)
+            elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK:
+                ack = dm.UplinkAck.from_mavlink(msg)
+                for item in v.setup:
+                    if item.msgid == ack.msgid and item.ref == ack.ref:
+                        item.done = True
+                        if ack.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
+                            v.plan_id_acked = ack.ref
+                v.setup = [i for i in v.setup if not i.done]
+            elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN:
+                origin = dm.Origin.from_mavlink(msg)
+                if msg.target_system == 0 and not self._same_origin(origin):
+                    self._queue_origin(v)
+            elif msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
+                if v.commands is not None and v.commands.on_ack(msg.command, msg.result):
+                    if msg.result != mav.MAV_RESULT_ACCEPTED:
+                        actions.append(Notice("warning", f"vessel {v.sysid} refused command {msg.command}: "
+                                                         f"result {msg.result}", v.sysid))
+            elif msgid == mav.MAVLINK_MSG_ID_MISSION_ITEM_REACHED:
+                v.reached = max(v.reached, msg.seq)
+        except DialectError as exc:
+            v.bad_decode += 1
+            self.stats["decode_errors"] += 1
+            actions.append(Notice("warning", f"vessel {v.sysid}: {exc}", v.sysid))
+
+    def _fuse(self, pending: dict[int, list[dm.VesselSample]]) -> list[Action]:
+        actions: list[Action] = []
+        for sysid, samples in pending.items():
+            samples.sort(key=lambda s: s.time_boot_ms)
+            self.vessels[sysid].samples += len(samples)
+            self.stats["samples"] += len(samples)
+        for state in self.fusion.fuse(pending):
+            v = self.vessels[state.sysid]
+            v.fused = state
+            actions.append(Publish("state", state.sysid, self.state_payload(v)))
+        return actions
+
+    def _same_origin(self, o: dm.Origin) -> bool:
+        ref = self.config.origin
+        return abs(o.lat_deg - ref.lat_deg) < 1e-6 and abs(o.lon_deg - ref.lon_deg) < 1e-6
+
+    # ----------------------------------------------------------------- registry
+    def _registry_event(self, ev, now_s: float) -> list[Action]:
+        if isinstance(ev, VesselFound):
+            v = self.vessels.setdefault(ev.sysid, Vessel(ev.sysid))
+            if v.commands is None:
+                v.commands = CommandUplink(ev.sysid, timing=self.config.timing)
+            self._queue_origin(v)
+            out: list[Action] = [Alive(ev.sysid, True),
+                                 Notice("info", f"vessel {ev.sysid} {'found again' if ev.again else 'found'}",
+                                        ev.sysid)]
+            out += self._replan(now_s)
+            return out
+        if isinstance(ev, VesselLost):
+            out = [Alive(ev.sysid, False),
+                   Notice("warning", f"vessel {ev.sysid} lost: silent for {ev.silent_s:.1f} s", ev.sysid)]
+            out += self._replan(now_s)
+            return out
+        if isinstance(ev, DuplicateSysid):
+            self.stats["duplicates"] += 1
+            return [Notice("error", ev.detail, ev.sysid)]
+        return []
+
+    def _queue_origin(self, v: Vessel) -> None:
+        if any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup):
+            return
+        o = self.config.origin
+        v.setup.append(Acked(dm.Origin(o.lat_deg, o.lon_deg, o.alt_m, v.sysid, dm.VESSEL_COMPONENT_ID),
+                             mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0))
+
+    def _replan(self, now_s: float) -> list[Action]:
+        active = [VesselTraffic(r.sysid) for r in self.registry.active()]
+        self._plan_id = self._plan_id % 65535 + 1
+        try:
+            plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
+                                cycle_s=self.config.cycle_s, uplink_reserve=self.config.uplink_reserve,
+                                plan_id=self._plan_id)
+        except LinkPlanError as exc:
+            return [Notice("error", str(exc))]
+        self.plan = plan
+        if self._next_cycle_s is None:
+            self._next_cycle_s = now_s
+        for slot in plan.slots:
+            v = self.vessels[slot.sysid]
+            v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
+            v.setup.append(Acked(plan.message_for(slot.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
+        return [Notice("info", f"link plan {plan.plan_id}: {len(plan.slots)} vessels, {plan.rate_hz:g} Hz, "
+                               f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
+                               + (f" ({'; '.join(plan.notes)})" if plan.notes else ""))]
+
+    # --------------------------------------------------------------------- tick
+    def tick(self, now_s: float) -> list[Action]:
+        """Timers: lost vessels, the cycle's beacon and uplink, link statistics."""
+        actions: list[Action] = []
+        for ev in self.registry.tick(now_s):
+            actions.extend(self._registry_event(ev, now_s))
+        if self.plan is not None and self._next_cycle_s is not None and now_s >= self._next_cycle_s:
+            # Keep the cycle's phase; skip whole cycles if the caller was late.
+            missed = math.floor((now_s - self._next_cycle_s) / self.plan.cycle_s)
+            self._next_cycle_s += (missed + 1) * self.plan.cycle_s
+            actions.extend(self._cycle(now_s))
+        for v in self.vessels.values():
+            if now_s - v.last_link_pub >= self.config.link_stats_period_s:
+                v.last_link_pub = now_s
+                actions.append(Publish("link", v.sysid, self.link_payload(v, now_s)))
+        return actions
+
+    def _destinations(self) -> list[tuple[str, object]]:
+        seen: dict[tuple[str, str], tuple[str, object]] = {}
+        for r in self.registry.active():
+            seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
+        return list(seen.values())
+
+    def _send_to(self, v: Vessel, data: bytes) -> Send | None:
+        rec = self.registry.vessels.get(v.sysid)
+        if rec is None:
+            return None
+        self.stats["uplink_bytes"] += len(data)
+        self.stats["uplink_frames"] += 1
+        return Send(rec.link, rec.addr, data)
+
+    def _cycle(self, now_s: float) -> list[Action]:
+        assert self.plan is not None
+        actions: list[Action] = []
+        beacon = self._encoder.encode(mav.MAVLink_heartbeat_message(
+            mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3))
+        self.stats["beacons"] += 1
+        for link, addr in self._destinations():
+            actions.append(Send(link, addr, beacon))
+        budget = self.plan.uplink_bytes_per_cycle
+        bps = self.plan.bytes_per_s
+        vessels = [self.vessels[r.sysid] for r in self.registry.active() if r.sysid in self.vessels]
+        if not vessels:
+            return actions
+        # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
+        start = self._rr % len(vessels)
+        self._rr += 1
+        order = vessels[start:] + vessels[:start]
+        progress = True
+        while progress and budget > 0:
+            progress = False
+            for v in order:
+                frame, events = self._next_uplink(v, now_s, budget, bps)
+                for e in events:
+                    self.stats["uplink_failures"] += 1
+                    actions.append(Notice("warning", f"vessel {e.sysid}: {e.what}", e.sysid))
+                if frame is None:
+                    continue
+                budget -= len(frame)
+                send = self._send_to(v, frame)
+                if send is not None:
+                    actions.append(send)
+                progress = True
+                if budget <= 0:
+                    break
+        return actions
+
+    def _next_uplink(self, v: Vessel, now_s: float, budget: int, bps: float) -> tuple[bytes | None, list]:
+        cycle = self.plan.cycle_s if self.plan else self.config.cycle_s
+        timing = self.config.timing
+        for item in v.setup:
+            if now_s - item.sent_at >= timing.timeout(cycle, 0.05):
+                data = self._encoder.encode(item.message)
+                if len(data) > budget:
+                    return None, []
+                item.sent_at = now_s
+                item.retries += 1
+                return data, []
+        if v.commands is not None:
+            msg, events = v.commands.next_frame(now_s, cycle, 0.05)
+            if msg is not None:
+                return self._encoder.encode(msg), events
+            if events:
+                return None, events
+        origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
+        if v.path is not None and not origin_pending:  # local points mean nothing without our origin
+            window, events = v.path.next_frame(now_s, cycle, 128 / bps)
+            if window is not None:
+                return self._encoder.encode(window), events
+            return None, events
+        return None, []
+
+    # ----------------------------------------------------------------- payloads
+    def state_payload(self, v: Vessel) -> dict:
+        s = v.fused
+        assert s is not None
+        lat, lon = self._geodetic(s.x_m, s.y_m)
+        payload = {
+            "schema": SCHEMA_STATE, "fleet": self.config.fleet, "sysid": v.sysid, "kind": v.kind,
+            "t_s": round(s.t_s, 3), "x_m": round(float(s.x_m), 3), "y_m": round(float(s.y_m), 3),
+            "lat_deg": round(lat, 8), "lon_deg": round(lon, 8),
+            "vx_mps": round(float(s.vx_mps), 3), "vy_mps": round(float(s.vy_mps), 3),
+            "speed_mps": round(s.speed_mps, 3), "heading_rad": round(float(s.heading_rad), 4),
+            "yaw_rate_radps": round(float(s.yaw_rate_radps), 4),
+            "sigma_x_m": round(s.sigma_x_m, 3), "sigma_y_m": round(s.sigma_y_m, 3),
+            "sigma_pos_m": round(s.sigma_pos_m, 3), "sigma_heading_rad": round(s.sigma_heading_rad, 4),
+            "masked": s.masked, "mode": ROVER_MODES.get(v.mode, str(v.mode)) if v.mode is not None else None,
+            "armed": v.armed,
+        }
+        if v.path is not None:
+            payload["mission"] = {"path_id": v.path.path_id, "current_index": v.path.current_index,
+                                  "total": v.path.total, "held_end": v.path.held_end,
+                                  "progress": round(v.path.current_index / max(1, v.path.total - 1), 4),
+                                  "finished": v.path.finished}
+        return payload
+
+    def link_payload(self, v: Vessel, now_s: float) -> dict:
+        rec = self.registry.vessels[v.sysid]
+        slot = self.plan.slot_of(v.sysid) if self.plan else None
+        counts = self.fusion.counts(v.sysid)
+        out = {
+            "schema": SCHEMA_LINK, "fleet": self.config.fleet, "sysid": v.sysid, "kind": v.kind,
+            "frames": rec.frames, "frames_missing": rec.seq_lost, "loss": round(rec.loss, 4),
+            "last_seen_s": round(now_s - rec.last_seen_s, 3), "lost": rec.lost, "duplicate_id": rec.duplicate,
+            "samples": v.samples, "decode_errors": v.bad_decode,
+            "masked": {k: counts[k] for k in ("lost", "invalid", "nonfinite", "no_heading", "gate") if k in counts},
+            "late_samples": counts.get("late", 0),
+            "slot": None if slot is None else {"start_s": slot.start_s, "len_s": slot.len_s,
+                                               "cycle_s": self.plan.cycle_s,
+                                               "airtime_share": round(slot.len_s / self.plan.cycle_s, 4)},
+            "plan_acked": v.plan_id_acked == (self.plan.plan_id if self.plan else -2),
+        }
+        if v.path is not None:
+            out["uplink"] = {"windows_sent": v.path.windows_sent, "windows_acked": v.path.windows_acked,
+                             "retries": v.path.retries_total, "failures": v.path.failures,
+                             "last_ack_delay_s": v.path.last_ack_delay_s}
+        return out
+
+    def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
+        o = self.config.origin
+        lat = o.lat_deg + y_m / 111_320.0
+        lon = o.lon_deg + x_m / (111_320.0 * math.cos(math.radians(o.lat_deg)))
+        return lat, lon
+
+    # ------------------------------------------------------------------ missions
+    def assign_path(self, sysid: int, waypoints_xy_m: np.ndarray, *, closed: bool = False,
+                    limits: VehicleLimits | None = None, spacing_m: float | None = None,
+                    geofence=None) -> list[Action]:
+        """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
+        v = self._vessel(sysid)
+        try:
+            path = plan_path(np.asarray(waypoints_xy_m, float), limits or self.config.limits,
+                             spacing_m=spacing_m or self.config.spacing_m, closed=closed)
+        except PlannerError as exc:
+            raise CommandError(f"vessel {sysid}: mission cannot be flown: {exc}") from exc
+        if geofence is not None:
+            from planner import check_geofence
+
+            try:
+                check_geofence(path, geofence)
+            except PlannerError as exc:
+                raise CommandError(f"vessel {sysid}: {exc}") from exc
+        return self._install(v, path)
+
+    def assign_mission_file(self, sysid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
+                            ) -> list[Action]:
+        """Plan a mission file (TOML or GeoJSON) for a vessel, in the fleet's local frame."""
+        v = self._vessel(sysid)
+        try:
+            mission = load_mission(mission_path)
+        except (PlannerError, OSError) as exc:
+            raise CommandError(f"mission {mission_path}: {exc}") from exc
+        from planner import to_geodetic, to_local
+
+        lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
+        x, y = to_local(lat, lon, self.config.origin)
+        wps = np.column_stack((x, y)) + np.asarray(offset_m, float)
+        try:
+            path = plan_path(wps, mission.limits, spacing_m=self.config.spacing_m, closed=mission.closed)
+        except PlannerError as exc:
+            raise CommandError(f"vessel {sysid}: mission {mission_path} cannot be flown: {exc}") from exc
+        return self._install(v, path)
+
+    def _install(self, v: Vessel, path) -> list[Action]:
+        points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
+        pid = v.next_path_id
+        v.next_path_id = pid % 65535 + 1
+        v.path = PathUplink(v.sysid, pid, points, window_points=self.config.window_points,
+                            lookahead_points=self.config.lookahead_points, timing=self.config.timing)
+        lat, lon = self._geodetic_arrays(path.x_m, path.y_m)
+        v.path_payload = {
+            "schema": SCHEMA_PATH, "fleet": self.config.fleet, "sysid": v.sysid, "path_id": pid,
+            "spacing_m": path.spacing_m, "length_m": round(float(path.length_m), 2), "points": len(points),
+            "x_m": np.round(path.x_m, 2).tolist(), "y_m": np.round(path.y_m, 2).tolist(),
+            "lat_deg": np.round(lat, 7).tolist(), "lon_deg": np.round(lon, 7).tolist(),
+            "speed_mps": np.round(path.speed_mps, 2).tolist(), "notes": list(path.notes),
+        }
+        return [Publish("path", v.sysid, v.path_payload),
+                Notice("info", f"vessel {v.sysid}: path {pid}, {len(points)} sub-waypoints, "
+                               f"{path.length_m:.0f} m", v.sysid)]
+
+    def _geodetic_arrays(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        from planner import to_geodetic
+
+        lat, lon = to_geodetic(np.asarray(x), np.asarray(y), self.config.origin)
+        return np.asarray(lat), np.asarray(lon)
+
+    def _vessel(self, sysid: object) -> Vessel:
+        if not isinstance(sysid, int) or isinstance(sysid, bool):
+            raise CommandError(f"sysid={sysid!r}: expected a vessel system id (integer)")
+        v = self.vessels.get(sysid)
+        if v is None:
+            known = sorted(self.vessels) or "none yet"
+            raise CommandError(f"vessel {sysid} is not known (known: {known})")
+        return v
+
+    def start(self, sysid: int) -> None:
+        v = self._vessel(sysid)
+        assert v.commands is not None
+        v.commands.submit(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        v.commands.submit(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_AUTO)
+
+    def set_mode(self, sysid: int, mode: int) -> None:
+        v = self._vessel(sysid)
+        assert v.commands is not None
+        v.commands.submit(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+
+    # ----------------------------------------------------------------- commands
+    def command(self, request: dict, now_s: float) -> tuple[dict, list[Action]]:
+        """Run an operator command (``{"verb": ..., ...}``); raises :class:`CommandError`."""
+        if not isinstance(request, dict):
+            raise CommandError(f"command must be a JSON object, got {type(request).__name__}")
+        verb = request.get("verb")
+        actions: list[Action] = []
+        if verb == "status":
+            return {"vessels": [self._status(v, now_s) for v in self.vessels.values()],
+                    "plan": None if self.plan is None else {"plan_id": self.plan.plan_id, "cycle_s": self.plan.cycle_s,
+                                                            "rate_hz": self.plan.rate_hz,
+                                                            "utilisation": round(self.plan.utilisation, 3)},
+                    "stats": dict(self.stats)}, actions
+        if verb == "assign":
+            sysid = request.get("sysid")
+            if "mission" in request:
+                actions = self.assign_mission_file(sysid, str(request["mission"]),
+                                                   tuple(request.get("offset_m", (0.0, 0.0))))
+            elif "waypoints" in request:
+                wps = np.asarray(request["waypoints"], dtype=float)
+                if wps.ndim != 2 or wps.shape[1] != 2:
+                    raise CommandError(f"waypoints: expected [[x_m, y_m], ...], got shape {wps.shape}")
+                actions = self.assign_path(sysid, wps, closed=bool(request.get("closed", False)))
+            else:
+                raise CommandError("assign needs 'mission' (a mission file) or 'waypoints' ([[x_m, y_m], ...])")
+            if request.get("start"):
+                self.start(sysid)
+            v = self.vessels[sysid]
+            return {"sysid": sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
+        if verb == "start":
+            self.start(request.get("sysid"))
+            return {"sysid": request["sysid"], "queued": ["arm", "mode AUTO"]}, actions
+        if verb in ("hold", "resume"):
+            mode = MODE_HOLD if verb == "hold" else MODE_AUTO
+            self.set_mode(request.get("sysid"), mode)
+            return {"sysid": request["sysid"], "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
+        if verb == "set_rates":
+            rate = request.get("rate_hz", self.config.rate_hz)
+            cycle = request.get("cycle_s", self.config.cycle_s)
+            if not (isinstance(rate, (int, float)) and rate > 0 and isinstance(cycle, (int, float)) and cycle > 0):
+                raise CommandError(f"set_rates: rate_hz={rate!r} and cycle_s={cycle!r} must be positive numbers")
+            from dataclasses import replace
+
+            self.config = replace(self.config, rate_hz=float(rate), cycle_s=float(cycle))
+            actions = self._replan(now_s)
+            return {"rate_hz": self.plan.rate_hz, "cycle_s": self.plan.cycle_s, "plan_id": self.plan.plan_id}, actions
+        raise CommandError(f"unknown verb {verb!r} (status, assign, start, hold, resume, set_rates)")
+
+    def _status(self, v: Vessel, now_s: float) -> dict:
+        rec = self.registry.vessels.get(v.sysid)
+        out = {"sysid": v.sysid, "kind": v.kind, "mode": ROVER_MODES.get(v.mode) if v.mode is not None else None,
+               "armed": v.armed, "lost": rec.lost if rec else True, "samples": v.samples,
+               "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2)}
+        if v.path is not None:
+            out["path"] = {"path_id": v.path.path_id, "current_index": v.path.current_index, "total": v.path.total,
+                           "held_end": v.path.held_end, "finished": v.path.finished}
+        return out
+
+    def latest(self) -> Iterable[Publish]:
+        """The latest state and path of every vessel (for a restart or a late console)."""
+        for v in self.vessels.values():
+            if v.fused is not None:
+                yield Publish("state", v.sysid, self.state_payload(v))
+            if v.path_payload is not None:
+                yield Publish("path", v.sysid, v.path_payload)

@@ -1,0 +1,118 @@
+"""Central fusion: every vessel's samples through the fleet estimator, masks included.
+
+The dialect orders a sample's measurements ``[x, y, vx, vy, ax, ay, heading, yaw_rate]``
+(validity bit i = measurement i); the estimator orders them as the paper's eq. (16),
+``[x, vx, ax, y, vy, ay, heading, yaw_rate]``. This module is the one place that permutes.
+A batch of samples from several vessels is fused in rounds (the k-th sample of every vessel
+together), so one vectorised step serves the whole fleet.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from dialect.messages import VesselSample
+from estimator.config import EstimatorConfig
+from estimator.fleet import FleetFilter
+
+# estimator component j comes from dialect measurement DIALECT_OF[j]
+DIALECT_OF = np.array([0, 2, 4, 1, 3, 5, 6, 7])
+_BITS = np.arange(8)
+
+
+@dataclass(frozen=True)
+class FusedState:
+    """A vessel's fused state (local ENU, SI units) at one of its sample times.
+
+    ``t_s`` is the vessel's own clock (time since it booted); ``sigma_*`` are 1-sigma.
+    """
+
+    sysid: int
+    t_s: float
+    x_m: float
+    y_m: float
+    vx_mps: float
+    vy_mps: float
+    ax_mps2: float
+    ay_mps2: float
+    heading_rad: float
+    yaw_rate_radps: float
+    sigma_x_m: float
+    sigma_y_m: float
+    sigma_heading_rad: float
+    masked: int  # components masked in this update (invalid, lost, gated)
+
+    @property
+    def speed_mps(self) -> float:
+        return math.hypot(self.vx_mps, self.vy_mps)
+
+    @property
+    def sigma_pos_m(self) -> float:
+        return math.sqrt(self.sigma_x_m ** 2 + self.sigma_y_m ** 2)
+
+
+def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(t_s (B,), z (B, 8), valid (B, 8))`` in the estimator's component order."""
+    t = np.fromiter((s.time_boot_ms for s in samples), float, len(samples)) * 1e-3
+    values = np.array([s.values for s in samples], dtype=float).reshape(len(samples), 8)
+    bits = np.fromiter((int(s.valid) for s in samples), np.int64, len(samples))
+    valid = ((bits[:, None] >> _BITS) & 1).astype(bool)
+    return t, values[:, DIALECT_OF], valid[:, DIALECT_OF]
+
+
+class Fusion:
+    """One :class:`~estimator.fleet.FleetFilter` for the fleet, keyed by system id."""
+
+    def __init__(self, config: EstimatorConfig | None = None) -> None:
+        self.filter = FleetFilter(config or EstimatorConfig())
+        self._slot: dict[int, int] = {}
+        self.samples_fused = 0
+        self.samples_late = 0
+
+    def slot(self, sysid: int) -> int:
+        if sysid not in self._slot:
+            self._slot[sysid] = self.filter.add()
+        return self._slot[sysid]
+
+    def reset(self, sysid: int) -> None:
+        """Forget a vessel's estimate (it rebooted: its clock went back)."""
+        if sysid in self._slot:
+            self.filter.remove(self._slot.pop(sysid))
+
+    def last_time(self, sysid: int) -> float | None:
+        if sysid not in self._slot:
+            return None
+        return self.filter.state(self._slot[sysid])[2]
+
+    def fuse(self, batches: dict[int, Sequence[VesselSample]]) -> list[FusedState]:
+        """Fuse every vessel's samples (each in time order); return one state per fused sample."""
+        out: list[FusedState] = []
+        prepared = {sysid: to_estimator(s) for sysid, s in batches.items() if s}
+        rounds = max((len(p[0]) for p in prepared.values()), default=0)
+        for k in range(rounds):
+            ids = [sysid for sysid, p in prepared.items() if len(p[0]) > k]
+            idx = np.array([self.slot(sysid) for sysid in ids], dtype=np.intp)
+            t = np.array([prepared[s][0][k] for s in ids])
+            z = np.stack([prepared[s][1][k] for s in ids])
+            valid = np.stack([prepared[s][2][k] for s in ids])
+            result = self.filter.step(idx, t, z, valid)
+            self.samples_late += int(result.late.sum())
+            for j, sysid in enumerate(ids):
+                if not result.accepted[j]:
+                    continue
+                self.samples_fused += 1
+                out.append(self.state(sysid, masked=int((~result.mask[j]).sum())))
+        return out
+
+    def state(self, sysid: int, masked: int = 0) -> FusedState:
+        x, P, t = self.filter.state(self._slot[sysid])
+        return FusedState(sysid, t, x[0], x[3], x[1], x[4], x[2], x[5], float(np.angle(np.exp(1j * x[6]))), x[7],
+                          math.sqrt(max(P[0, 0], 0.0)), math.sqrt(max(P[3, 3], 0.0)), math.sqrt(max(P[6, 6], 0.0)),
+                          masked)
+
+    def counts(self, sysid: int) -> dict[str, int]:
+        return self.filter.counts(self._slot[sysid]) if sysid in self._slot else {}

@@ -1,0 +1,155 @@
+"""Time-division plan of the shared half-duplex channel.
+
+The GCS owns the airtime. Each cycle (1 s by default) starts with the GCS's HEARTBEAT beacon
+and the GCS's uplink slot; then every oceano vessel gets a slot long enough for one cycle of
+its telemetry (sample batches, its HEARTBEAT, acknowledgements) plus a guard time for radio
+turnaround and clock jitter. Standard vessels (stock autopilots) cannot keep to a slot, so their
+expected traffic is reserved as contention airtime. When the requested rate does not fit, the
+plan lengthens batches, then lowers the rate, and says so; when nothing fits it raises
+:class:`LinkPlanError` naming what was asked and what the channel holds.
+
+Frame sizes come from the dialect's real encoder (a realistic batch, packed once per batch
+length), with a margin, not from constants typed in.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from dialect.budget import BITS_PER_BYTE_8N1, realistic_samples
+from dialect.messages import LinkPlan, SampleBatch
+from dialect.stream import Encoder
+
+from .errors import GcsError
+
+HEARTBEAT_BYTES = 21
+PATH_ACK_BYTES = 12 + 14
+SIGNATURE_BYTES = 13
+
+
+class LinkPlanError(GcsError, ValueError):
+    """The fleet's telemetry does not fit the channel."""
+
+
+@dataclass(frozen=True)
+class VesselTraffic:
+    """What a vessel asks of the channel."""
+
+    sysid: int
+    kind: str = "oceano"  # "oceano" or "standard"
+    standard_bytes_per_s: float = 0.0  # for standard vessels: their expected stream traffic
+
+
+@dataclass(frozen=True)
+class Slot:
+    sysid: int
+    start_s: float
+    len_s: float
+
+
+@dataclass(frozen=True)
+class ChannelPlan:
+    """A cycle: the GCS slot first, then one slot per oceano vessel."""
+
+    plan_id: int
+    cycle_s: float
+    rate_hz: float
+    batch_len: int
+    gcs_slot_s: float
+    slots: tuple[Slot, ...]
+    contention_s: float  # per cycle, reserved for standard vessels
+    utilisation: float
+    bytes_per_s: float
+    notes: tuple[str, ...] = ()
+
+    def slot_of(self, sysid: int) -> Slot | None:
+        return next((s for s in self.slots if s.sysid == sysid), None)
+
+    def message_for(self, sysid: int, std_interval_s: float = 0.0) -> LinkPlan:
+        slot = self.slot_of(sysid)
+        if slot is None:
+            raise LinkPlanError(f"system {sysid} has no slot in plan {self.plan_id}")
+        return LinkPlan(sysid, self.plan_id, self.rate_hz, self.batch_len, self.cycle_s, slot.start_s, slot.len_s,
+                        std_interval_s)
+
+    @property
+    def uplink_bytes_per_cycle(self) -> int:
+        """Bytes the GCS may send in its slot after the beacon."""
+        return max(0, int(self.gcs_slot_s * self.bytes_per_s) - HEARTBEAT_BYTES)
+
+
+@functools.lru_cache(maxsize=64)
+def batch_frame_bytes(batch_len: int, signed: bool = False) -> int:
+    """Largest frame of a realistic run packed in batches of ``batch_len`` (bytes on the air)."""
+    samples = realistic_samples(n=max(40, 4 * batch_len))
+    enc = Encoder(1, 1)
+    sizes = [len(enc.encode(SampleBatch(tuple(samples[i:i + batch_len]))))
+             for i in range(0, len(samples) - batch_len + 1, batch_len)]
+    return max(sizes) + (SIGNATURE_BYTES if signed else 0)
+
+
+def _vessel_bytes_per_cycle(cycle_s: float, rate_hz: float, batch_len: int, signed: bool, margin: float) -> float:
+    batches = math.ceil(rate_hz * cycle_s / batch_len - 1e-9)
+    extra = SIGNATURE_BYTES if signed else 0
+    heartbeats = math.ceil(cycle_s - 1e-9)  # 1 Hz
+    # A progress report (PATH_ACK) every cycle keeps the GCS's view of the path fresh.
+    raw = batches * batch_frame_bytes(batch_len, signed) + heartbeats * (HEARTBEAT_BYTES + extra) + (
+        PATH_ACK_BYTES + extra)
+    return raw * (1.0 + margin)
+
+
+def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz: float = 5.0,
+                 cycle_s: float = 1.0, uplink_reserve: float = 0.15, guard_s: float = 0.01, margin: float = 0.05,
+                 signed: bool = False, plan_id: int = 1, max_cycle_s: float = 4.0,
+                 min_rate_hz: float = 1.0) -> ChannelPlan:
+    """Plan the channel for ``vessels``.
+
+    Every oceano vessel sends one batch of ``rate_hz * cycle_s`` samples per cycle in its slot.
+    When that does not fit, the cycle is lengthened (longer batches: less overhead, more
+    latency) up to ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``.
+    """
+    if baud <= 0 or not 0 <= uplink_reserve < 1 or cycle_s <= 0 or rate_hz <= 0:
+        raise LinkPlanError(f"baud={baud}, rate_hz={rate_hz}, uplink_reserve={uplink_reserve}, cycle_s={cycle_s}: "
+                            "need baud > 0, rate > 0, reserve in [0, 1), cycle > 0")
+    bps = baud / BITS_PER_BYTE_8N1
+    oceano = sorted(v.sysid for v in vessels if v.kind == "oceano")
+    contention_per_s = sum(v.standard_bytes_per_s for v in vessels if v.kind != "oceano") / bps
+    notes: list[str] = []
+    tried = []
+    rate = rate_hz
+    chosen = None
+    while chosen is None:
+        cycle = cycle_s
+        while cycle <= max_cycle_s + 1e-9:
+            batch = max(1, round(rate * cycle))
+            per = _vessel_bytes_per_cycle(cycle, rate, batch, signed, margin) / bps + guard_s
+            need = uplink_reserve * cycle + contention_per_s * cycle + per * len(oceano)
+            tried.append(f"{rate:g} Hz, {cycle:g} s cycle: {need / cycle:.0%}")
+            if need <= cycle and batch <= 255:
+                chosen = (rate, cycle, batch, per, need)
+                break
+            cycle += cycle_s
+        if chosen is None:
+            if rate <= min_rate_hz:
+                raise LinkPlanError(
+                    f"{len(oceano)} oceano vessels and {len(vessels) - len(oceano)} standard ones do not fit "
+                    f"{baud} baud with {uplink_reserve:.0%} uplink reserve (tried {'; '.join(tried)})")
+            rate = max(min_rate_hz, rate / 2)
+    rate, cycle, batch, per, need = chosen
+    if (rate, cycle) != (rate_hz, cycle_s):
+        notes.append(f"asked {rate_hz:g} Hz in a {cycle_s:g} s cycle; the channel holds {rate:g} Hz in a "
+                     f"{cycle:g} s cycle (batches of {batch})")
+    gcs_slot = uplink_reserve * cycle
+    slots = []
+    start = gcs_slot
+    for sysid in oceano:
+        slots.append(Slot(sysid, round(start, 3), round(per - guard_s, 3)))
+        start += per
+    return ChannelPlan(plan_id, cycle, rate, batch, gcs_slot, tuple(slots), contention_per_s * cycle,
+                       need / cycle, bps, tuple(notes))
+
+
+__all__ = ["ChannelPlan", "LinkPlanError", "Slot", "VesselTraffic", "batch_frame_bytes", "plan_channel"]

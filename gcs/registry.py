@@ -1,0 +1,125 @@
+"""The vessel registry: who is on the link, since when, and who went silent.
+
+Keyed by MAVLink system id. A vessel is *found* on its first frame, declared *lost* after a
+configurable silence (default 3 s) and *found again* when it returns. Two boats configured
+with one system id are an operator error: the registry reports it when one id arrives from
+two addresses at once, or when its MAVLink sequence numbers keep running backwards (two
+senders interleaving behind one relay).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class VesselFound:
+    sysid: int
+    again: bool  # it had been lost before
+
+
+@dataclass(frozen=True)
+class VesselLost:
+    sysid: int
+    silent_s: float
+
+
+@dataclass(frozen=True)
+class DuplicateSysid:
+    sysid: int
+    detail: str
+
+
+RegistryEvent = VesselFound | VesselLost | DuplicateSysid
+
+
+@dataclass
+class VesselRecord:
+    """What the GCS knows of one vessel's presence on the link."""
+
+    sysid: int
+    compid: int
+    link: str
+    addr: object
+    kind: str
+    first_seen_s: float
+    last_seen_s: float
+    lost: bool = False
+    frames: int = 0
+    seq_lost: int = 0  # frames missing by sequence number
+    seq_backwards: int = 0
+    last_seq: int | None = None
+    duplicate: bool = False
+    _addr_seen: dict = field(default_factory=dict, repr=False)
+    _backwards_at: deque = field(default_factory=lambda: deque(maxlen=8), repr=False)
+
+    @property
+    def loss(self) -> float:
+        """Fraction of this vessel's frames missing by sequence number."""
+        total = self.frames + self.seq_lost
+        return self.seq_lost / total if total else 0.0
+
+
+class Registry:
+    """Vessel presence keyed by system id (sans-IO: the caller passes the time)."""
+
+    def __init__(self, lost_after_s: float = 3.0, duplicate_window_s: float = 10.0) -> None:
+        if not lost_after_s > 0:
+            raise ValueError(f"lost_after_s={lost_after_s!r}: must be > 0")
+        self.lost_after_s = lost_after_s
+        self.duplicate_window_s = duplicate_window_s
+        self.vessels: dict[int, VesselRecord] = {}
+        self.duplicates_reported = 0
+
+    def seen(self, sysid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
+             kind: str = "oceano") -> list[RegistryEvent]:
+        """Record a frame from ``sysid``; return what that changes."""
+        events: list[RegistryEvent] = []
+        rec = self.vessels.get(sysid)
+        if rec is None:
+            rec = VesselRecord(sysid, compid, link, addr, kind, now_s, now_s)
+            self.vessels[sysid] = rec
+            events.append(VesselFound(sysid, again=False))
+        elif rec.lost:
+            rec.lost = False
+            events.append(VesselFound(sysid, again=True))
+        where = (link, addr)
+        rec._addr_seen[where] = now_s
+        live = [w for w, t in rec._addr_seen.items() if now_s - t <= self.lost_after_s]
+        if len(live) > 1 and not rec.duplicate:
+            rec.duplicate = True
+            events.append(DuplicateSysid(sysid, f"system id {sysid} heard from {len(live)} addresses: {live}"))
+        if rec.last_seq is not None:
+            gap = (seq - rec.last_seq) % 256
+            if gap == 0 or gap > 128:
+                rec.seq_backwards += 1
+                rec._backwards_at.append(now_s)
+                recent = [t for t in rec._backwards_at if now_s - t <= self.duplicate_window_s]
+                if len(recent) >= 4 and not rec.duplicate:
+                    rec.duplicate = True
+                    events.append(DuplicateSysid(
+                        sysid, f"system id {sysid}: sequence numbers ran backwards {len(recent)} times in "
+                               f"{self.duplicate_window_s:g} s (two senders with one id?)"))
+            else:
+                rec.seq_lost += gap - 1
+        rec.last_seq = seq
+        rec.frames += 1
+        rec.last_seen_s = now_s
+        rec.link, rec.addr, rec.compid = link, addr, compid
+        if events:
+            self.duplicates_reported += sum(isinstance(e, DuplicateSysid) for e in events)
+        return events
+
+    def tick(self, now_s: float) -> list[RegistryEvent]:
+        """Declare lost every vessel silent for longer than ``lost_after_s``."""
+        events: list[RegistryEvent] = []
+        for rec in self.vessels.values():
+            silent = now_s - rec.last_seen_s
+            if not rec.lost and silent > self.lost_after_s:
+                rec.lost = True
+                events.append(VesselLost(rec.sysid, silent))
+        return events
+
+    def active(self) -> list[VesselRecord]:
+        return [r for r in self.vessels.values() if not r.lost]

@@ -1,0 +1,230 @@
+"""The GCS service: links, the protocol core, Zenoh, the tlog and MAVLink out, on asyncio.
+
+This is the thin I/O shell around :class:`gcs.core.GcsCore`. Every datagram is written to the
+tlog before the core sees it; the core's actions are carried out here (frames to the links,
+payloads to Zenoh, liveliness tokens, log lines). Operator commands arrive on a Zenoh thread
+and are handed to the event loop, so the core is only ever touched from one thread.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from .config import GcsConfig
+from .core import Alive, CommandError, CoreConfig, GcsCore, Notice, Publish, Send
+from .errors import GcsError
+from .mavlink_out import MavlinkOut
+from .tlog import TlogWriter
+from .transport import Link, UdpLink, is_datagram, open_link
+from .uplink import UplinkTiming
+
+log = logging.getLogger("oceano.gcs")
+
+TICK_S = 0.01
+MAVLINK_OUT_PERIOD_S = 0.5
+
+
+@dataclass
+class ServiceStats:
+    datagrams: int = 0
+    published: dict[str, int] = field(default_factory=lambda: {"state": 0, "path": 0, "link": 0})
+    commands: int = 0
+    command_errors: int = 0
+    notices: int = 0
+    publish_errors: int = 0
+
+
+def core_config(cfg: GcsConfig) -> CoreConfig:
+    from planner import VehicleLimits
+
+    return CoreConfig(fleet=cfg.fleet, origin=cfg.origin, lost_after_s=cfg.lost_after_s, baud=cfg.baud,
+                      rate_hz=cfg.rate_hz, cycle_s=cfg.cycle_s, uplink_reserve=cfg.uplink_reserve,
+                      spacing_m=cfg.spacing_m, window_points=cfg.window_points, limits=VehicleLimits(),
+                      timing=UplinkTiming())
+
+
+class GcsService:
+    """Run with ``await service.run(stop_event)``; ``bus`` is a :class:`gcs.bus.FleetBus` or None."""
+
+    def __init__(self, config: GcsConfig, bus: Any = None, clock: Callable[[], float] = time.monotonic,
+                 wall: Callable[[], float] = time.time) -> None:
+        self.config = config
+        self.core = GcsCore(core_config(config))
+        self.bus = bus
+        self.clock = clock
+        self.wall = wall
+        self.stats = ServiceStats()
+        self.links: dict[str, Link] = {}
+        self._tlog = TlogWriter(config.tlog) if config.tlog else None
+        self._states_out = open(config.states_out, "a", buffering=1) if config.states_out else None
+        self._mav_out_link: UdpLink | None = None
+        self._mav_out = MavlinkOut()
+        self._mav_out_peers: set[tuple[str, int]] = set()
+        self._last_mav_out = 0.0
+        self._assigned: set[int] = set()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._boot = clock()
+        self.ready = asyncio.Event()
+
+    # -------------------------------------------------------------------- setup
+    async def _open(self) -> None:
+        for i, lc in enumerate(self.config.links):
+            name = f"link{i}"
+            link = await open_link(lc.url, lambda data, addr, name=name: self._on_data(name, data, addr))
+            self.links[name] = link
+            self.core.add_link(name, datagram=is_datagram(link))
+            log.info("link %s: %s (%s)", name, lc.url, lc.kind)
+        if self.config.mavlink_out:
+            link = await open_link(self.config.mavlink_out, self._on_mav_out_data)
+            assert isinstance(link, UdpLink)
+            self._mav_out_link = link
+            log.info("MAVLink out: %s", self.config.mavlink_out)
+        if self.bus is not None:
+            self.bus.serve_commands(self._command_from_thread)
+
+    def local_address(self, i: int = 0) -> tuple[str, int]:
+        link = self.links[f"link{i}"]
+        assert isinstance(link, UdpLink)
+        return link.local_address
+
+    # ------------------------------------------------------------------ receive
+    def _on_data(self, name: str, data: bytes, addr: Any) -> None:
+        self.stats.datagrams += 1
+        if self._tlog is not None:
+            self._tlog.write(self.wall(), data)
+        try:
+            actions = self.core.receive(name, addr, data, self.clock())
+        except Exception:  # the service keeps running; the tlog holds the input for a post-mortem
+            log.exception("core failed on %d bytes from %s", len(data), addr)
+            return
+        self._execute(actions)
+
+    def _on_mav_out_data(self, data: bytes, addr: Any) -> None:
+        if isinstance(addr, tuple):
+            self._mav_out_peers.add(addr)
+
+    # ------------------------------------------------------------------ actions
+    def _execute(self, actions) -> None:
+        for a in actions:
+            if isinstance(a, Send):
+                link = self.links.get(a.link)
+                if link is not None:
+                    link.send(a.data, a.addr)
+            elif isinstance(a, Publish):
+                self._publish(a)
+            elif isinstance(a, Alive):
+                if self.bus is not None:
+                    (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.sysid)
+                if a.alive:
+                    self._assign_configured(a.sysid)
+            elif isinstance(a, Notice):
+                self.stats.notices += 1
+                getattr(log, a.level if a.level in ("info", "warning", "error") else "info")(a.text)
+
+    def _publish(self, a: Publish) -> None:
+        self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1
+        if a.what == "state":
+            a.payload["wall_s"] = round(self.wall(), 3)
+            if self._states_out is not None:
+                self._states_out.write(json.dumps(a.payload, separators=(",", ":")) + "\n")
+        if self.bus is None:
+            return
+        try:
+            getattr(self.bus, f"publish_{a.what}")(a.sysid, a.payload)
+        except Exception:  # a bus failure never stops fusion
+            self.stats.publish_errors += 1
+            log.exception("publishing %s of vessel %d failed", a.what, a.sysid)
+
+    def _assign_configured(self, sysid: int) -> None:
+        if sysid in self._assigned:
+            return
+        for m in self.config.missions:
+            if m.sysid == sysid:
+                self._assigned.add(sysid)
+                try:
+                    _, actions = self.core.command({"verb": "assign", "sysid": sysid, "mission": m.file,
+                                                    "offset_m": list(m.offset_m), "start": m.start}, self.clock())
+                except CommandError as exc:
+                    log.error("configured mission for vessel %d: %s", sysid, exc)
+                    return
+                self._execute(actions)
+
+    # ----------------------------------------------------------------- commands
+    def command(self, request: dict) -> dict:
+        """Run an operator command on the loop's thread; returns the result (raises CommandError)."""
+        self.stats.commands += 1
+        try:
+            result, actions = self.core.command(request, self.clock())
+        except CommandError:
+            self.stats.command_errors += 1
+            raise
+        self._execute(actions)
+        return result
+
+    def _command_from_thread(self, request: dict) -> dict:
+        loop = self._loop
+        if loop is None:
+            raise GcsError("the GCS is not running")
+        fut = asyncio.run_coroutine_threadsafe(self._command_async(request), loop)
+        return fut.result(timeout=5.0)
+
+    async def _command_async(self, request: dict) -> dict:
+        return self.command(request)
+
+    # --------------------------------------------------------------------- loop
+    def _mavlink_out(self, now_s: float) -> None:
+        if self._mav_out_link is None or now_s - self._last_mav_out < MAVLINK_OUT_PERIOD_S:
+            return
+        self._last_mav_out = now_s
+        boot_ms = int((now_s - self._boot) * 1000)
+        frames = []
+        for v in self.core.vessels.values():
+            rec = self.core.registry.vessels.get(v.sysid)
+            frames.append(self._mav_out.heartbeat(v.sysid, v.mode, v.armed, rec.lost if rec else True))
+            if v.fused is not None:
+                frames += self._mav_out.position(self.core.state_payload(v), boot_ms)
+        peers = self._mav_out_peers if self._mav_out_link.url.scheme == "udpin" else {None}
+        for f in frames:
+            for peer in peers:
+                self._mav_out_link.send(f, peer)
+
+    async def run(self, stop: asyncio.Event) -> ServiceStats:
+        self._loop = asyncio.get_running_loop()
+        await self._open()
+        self.ready.set()
+        try:
+            while not stop.is_set():
+                now = self.clock()
+                self._execute(self.core.tick(now))
+                self._mavlink_out(now)
+                try:
+                    await asyncio.wait_for(stop.wait(), TICK_S)
+                except asyncio.TimeoutError:
+                    pass
+        finally:
+            self.close()
+        return self.stats
+
+    def close(self) -> None:
+        for link in self.links.values():
+            link.close()
+        self.links.clear()
+        if self._mav_out_link is not None:
+            self._mav_out_link.close()
+            self._mav_out_link = None
+        if self._tlog is not None:
+            self._tlog.close()
+        if self._states_out is not None:
+            self._states_out.close()
+            self._states_out = None
+
+    def summary(self) -> dict:
+        now = self.clock()
+        return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats),
+                "vessels": [self.core._status(v, now) for v in self.core.vessels.values()]}

@@ -1,0 +1,236 @@
+"""Uplink state machines: sub-waypoint windows and commands, retried until acknowledged.
+
+Sans-IO: the GCS core asks each machine for its next frame when the GCS's slot of the channel
+has room, and feeds it the vessel's acknowledgements. Timing follows the MAVLink mission
+protocol's recommendations (1.5 s for an acknowledgement, 5 retries) stretched by the link:
+a vessel answers only in its own slot, so an acknowledgement can take a whole cycle plus the
+frames' airtime, and the timeout is never shorter than that.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from dialect._generated import oceano as mav
+from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
+
+from .errors import GcsError
+
+
+class UplinkError(GcsError, RuntimeError):
+    """An uplink gave up after its retries; names the vessel and what was not acknowledged."""
+
+
+@dataclass(frozen=True)
+class UplinkTiming:
+    """Timeouts and retries (MAVLink mission protocol defaults, scaled to the link)."""
+
+    ack_timeout_s: float = 1.5
+    max_retries: int = 5
+    backoff_s: float = 5.0  # after the retries are spent, wait this long before trying again
+
+    def timeout(self, cycle_s: float, airtime_s: float) -> float:
+        """Time to wait for an acknowledgement on a slotted link."""
+        return max(self.ack_timeout_s, 2.0 * cycle_s + 2.0 * airtime_s)
+
+
+class PathState(enum.Enum):
+    IDLE = "idle"  # nothing to send
+    SENDING = "sending"
+    COMPLETE = "complete"  # the vessel holds the whole path
+    STALLED = "stalled"  # retries spent; backing off
+
+
+@dataclass(frozen=True)
+class UplinkFailed:
+    sysid: int
+    what: str
+
+
+@dataclass(frozen=True)
+class PathProgress:
+    sysid: int
+    path_id: int
+    current_index: int
+    total: int
+
+
+class PathUplink:
+    """Keeps a window of a planned path on one vessel ahead of its progress.
+
+    Parameters
+    ----------
+    sysid : int
+        Vessel.
+    path_id : int
+        1..65535, new for every path assigned to the vessel.
+    points : ndarray, (M, 3)
+        Sub-waypoints: x m, y m (local ENU), speed reference m/s.
+    window_points : int
+        Points per window (at most 40).
+    lookahead_points : int
+        Send the next window when the vessel holds fewer than this many points ahead of it.
+    """
+
+    def __init__(self, sysid: int, path_id: int, points: np.ndarray, *, window_points: int = 20,
+                 lookahead_points: int = 30, timing: UplinkTiming = UplinkTiming(), start_index: int = 0,
+                 held_end: int = 0) -> None:
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 1:
+            raise UplinkError(f"vessel {sysid}: path {path_id} needs points of shape (M, 3), got {pts.shape}")
+        if not 1 <= window_points <= 40:
+            raise UplinkError(f"window_points={window_points}: must be in [1, 40]")
+        self.sysid = sysid
+        self.path_id = path_id
+        self.points = pts
+        self.window_points = window_points
+        self.lookahead_points = lookahead_points
+        self.timing = timing
+        self.held_first = start_index
+        self.held_end = held_end  # one past the last point the vessel acknowledged holding
+        self.current_index = start_index
+        self._outstanding: PathWindow | None = None
+        self._sent_at = 0.0
+        self._retries = 0
+        self._stalled_until = 0.0
+        self.state = PathState.SENDING
+        self.windows_sent = 0
+        self.windows_acked = 0
+        self.retries_total = 0
+        self.failures = 0
+        self.last_ack_delay_s: float | None = None
+        self._first_sent_at: float | None = None
+
+    @property
+    def total(self) -> int:
+        return len(self.points)
+
+    @property
+    def finished(self) -> bool:
+        """The vessel reached the last point."""
+        return self.held_end >= self.total and self.current_index >= self.total - 1
+
+    def next_frame(self, now_s: float, cycle_s: float, airtime_s: float) -> tuple[PathWindow | None,
+                                                                                   list[UplinkFailed]]:
+        """The window to send now, if any (a new one, or a retry after a timeout)."""
+        events: list[UplinkFailed] = []
+        if self._outstanding is not None:
+            if now_s - self._sent_at < self.timing.timeout(cycle_s, airtime_s):
+                return None, events
+            if self._retries >= self.timing.max_retries:
+                self.failures += 1
+                self.state = PathState.STALLED
+                self._stalled_until = now_s + self.timing.backoff_s
+                events.append(UplinkFailed(self.sysid, f"window {self._outstanding.first_index}-"
+                                                       f"{self._outstanding.end_index - 1} of path {self.path_id} "
+                                                       f"unacknowledged after {self._retries} retries"))
+                self._outstanding = None
+                self._retries = 0
+                return None, events
+            self._retries += 1
+            self.retries_total += 1
+            self._sent_at = now_s
+            self.windows_sent += 1
+            return self._outstanding, events
+        if self.state is PathState.STALLED:
+            if now_s < self._stalled_until:
+                return None, events
+            self.state = PathState.SENDING
+        if self.held_end >= self.total:
+            self.state = PathState.COMPLETE
+            return None, events
+        if self.held_end - self.current_index >= self.lookahead_points:
+            return None, events
+        first = self.held_end
+        end = min(first + self.window_points, self.total)
+        flags = (WINDOW_NEW_PATH if first == self.held_first and self.windows_acked == 0 else 0) | (
+            WINDOW_LAST if end == self.total else 0)
+        self._outstanding = PathWindow(self.sysid, self.path_id, first, self.points[first:end], flags)
+        self._sent_at = now_s
+        self._first_sent_at = now_s
+        self._retries = 0
+        self.windows_sent += 1
+        return self._outstanding, events
+
+    def on_ack(self, ack: PathAck, now_s: float) -> list[PathProgress]:
+        """Take a vessel's report of what it holds."""
+        if ack.path_id != self.path_id:
+            if self._outstanding is not None and ack.result is Result.UNKNOWN_PATH:
+                # The vessel lost our path (a reboot): start it again from where it was.
+                self.held_first = self.held_end = max(self.current_index, 0)
+                self.windows_acked = 0
+                self._outstanding = None
+            return []
+        self.current_index = max(self.current_index, ack.current_index)
+        if ack.result is Result.ACCEPTED or ack.result is Result.GAP:
+            self.held_end = max(ack.held_end, self.current_index) if ack.result is Result.ACCEPTED else ack.held_end
+        if self._outstanding is not None and (ack.held_end >= self._outstanding.end_index or
+                                              ack.result is not Result.ACCEPTED):
+            if ack.held_end >= self._outstanding.end_index:
+                self.windows_acked += 1
+                if self._first_sent_at is not None:
+                    self.last_ack_delay_s = now_s - self._first_sent_at
+            self._outstanding = None
+            self._retries = 0
+        if self.held_end >= self.total:
+            self.state = PathState.COMPLETE
+        return [PathProgress(self.sysid, self.path_id, self.current_index, self.total)]
+
+
+@dataclass
+class PendingCommand:
+    command: int
+    params: tuple[float, ...]
+    sent_at: float = 0.0
+    retries: int = 0
+    confirmation: int = 0
+    sent: bool = False
+
+
+class CommandUplink:
+    """COMMAND_LONG to one vessel, one at a time, retried until its COMMAND_ACK."""
+
+    def __init__(self, sysid: int, compid: int = mav.MAV_COMP_ID_AUTOPILOT1,
+                 timing: UplinkTiming = UplinkTiming()) -> None:
+        self.sysid = sysid
+        self.compid = compid
+        self.timing = timing
+        self.queue: list[PendingCommand] = []
+        self.results: list[tuple[int, int]] = []  # (command, MAV_RESULT)
+
+    def submit(self, command: int, *params: float) -> None:
+        p = tuple(float(x) for x in params) + (0.0,) * (7 - len(params))
+        self.queue.append(PendingCommand(command, p[:7]))
+
+    def next_frame(self, now_s: float, cycle_s: float, airtime_s: float):
+        events: list[UplinkFailed] = []
+        if not self.queue:
+            return None, events
+        cmd = self.queue[0]
+        if cmd.sent and now_s - cmd.sent_at < self.timing.timeout(cycle_s, airtime_s):
+            return None, events
+        if cmd.sent and cmd.retries >= self.timing.max_retries:
+            self.queue.pop(0)
+            self.results.append((cmd.command, -1))
+            events.append(UplinkFailed(self.sysid, f"command {cmd.command} unacknowledged after {cmd.retries} "
+                                                   "retries"))
+            return None, events
+        if cmd.sent:
+            cmd.retries += 1
+            cmd.confirmation = min(255, cmd.confirmation + 1)
+        cmd.sent, cmd.sent_at = True, now_s
+        msg = mav.MAVLink_command_long_message(self.sysid, self.compid, cmd.command, cmd.confirmation, *cmd.params)
+        return msg, events
+
+    def on_ack(self, command: int, result: int) -> bool:
+        """Take a COMMAND_ACK; True when it answered the command in flight."""
+        if self.queue and self.queue[0].command == command and self.queue[0].sent:
+            if result == mav.MAV_RESULT_IN_PROGRESS:
+                return False
+            self.queue.pop(0)
+            self.results.append((command, result))
+            return True
+        return False

@@ -1,0 +1,64 @@
+"""Link URLs as pymavlink and MAVSDK write them.
+
+``udpin:HOST:PORT`` listens (answers whoever sent last), ``udpout:HOST:PORT`` sends to a fixed
+peer, ``serial:DEVICE:BAUD`` opens a serial port. MAVSDK's spellings (``udpin://0.0.0.0:14540``,
+``udp://:14540``, ``serial:///dev/ttyUSB0:57600``) are accepted too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .errors import GcsError
+
+
+class LinkUrlError(GcsError, ValueError):
+    """A link URL that cannot be parsed; names the URL and what is wrong."""
+
+
+@dataclass(frozen=True)
+class LinkUrl:
+    scheme: str  # "udpin" | "udpout" | "serial"
+    host: str = ""
+    port: int = 0
+    device: str = ""
+    baud: int = 0
+
+    def __str__(self) -> str:
+        if self.scheme == "serial":
+            return f"serial:{self.device}:{self.baud}"
+        return f"{self.scheme}:{self.host}:{self.port}"
+
+
+def parse_url(url: str) -> LinkUrl:
+    """Parse a link URL; raises :class:`LinkUrlError`."""
+    text = url.strip()
+    scheme, sep, rest = text.partition(":")
+    if not sep:
+        raise LinkUrlError(f"link URL {url!r}: expected SCHEME:..., e.g. udpin:0.0.0.0:14550")
+    rest = rest[2:] if rest.startswith("//") else rest
+    scheme = {"udp": "udpin"}.get(scheme, scheme)
+    if scheme in ("udpin", "udpout"):
+        host, sep, port_text = rest.rpartition(":")
+        if not sep:
+            raise LinkUrlError(f"link URL {url!r}: expected {scheme}:HOST:PORT")
+        try:
+            port = int(port_text)
+        except ValueError:
+            raise LinkUrlError(f"link URL {url!r}: port {port_text!r} is not a number") from None
+        if not 0 <= port <= 65535 or (scheme == "udpout" and port == 0):
+            raise LinkUrlError(f"link URL {url!r}: port {port} outside [1, 65535]")
+        host = host or ("0.0.0.0" if scheme == "udpin" else "127.0.0.1")
+        return LinkUrl(scheme, host=host, port=port)
+    if scheme == "serial":
+        device, sep, baud_text = rest.rpartition(":")
+        if not sep or not device:
+            raise LinkUrlError(f"link URL {url!r}: expected serial:DEVICE:BAUD")
+        try:
+            baud = int(baud_text)
+        except ValueError:
+            raise LinkUrlError(f"link URL {url!r}: baud {baud_text!r} is not a number") from None
+        if baud <= 0:
+            raise LinkUrlError(f"link URL {url!r}: baud {baud} must be positive")
+        return LinkUrl("serial", device=device, baud=baud)
+    raise LinkUrlError(f"link URL {url!r}: unknown scheme {scheme!r} (udpin, udpout, serial)")

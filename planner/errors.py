@@ -1,0 +1,53 @@
+"""Exceptions raised by the path planner.
+
+Every error the planner raises derives from :class:`PlannerError`; each subclass also
+inherits the matching built-in (mostly ``ValueError``) so callers that do not know the
+planner can still catch it. Messages name the field or leg, the value and what was allowed.
+"""
+
+from __future__ import annotations
+
+
+class PlannerError(Exception):
+    """Root of all planner errors."""
+
+
+class PlannerInputError(PlannerError, ValueError):
+    """An argument is out of range, of the wrong shape, or not finite."""
+
+
+class PlannerDuplicateWaypointError(PlannerInputError):
+    """Two consecutive waypoints coincide, so the leg between them has no direction."""
+
+    def __init__(self, message: str, index: int) -> None:
+        super().__init__(message)
+        self.index = index
+
+
+class PlannerGeometryError(PlannerError, ValueError):
+    """The waypoints cannot be joined by a feasible path."""
+
+
+class PlannerLegTooShortError(PlannerGeometryError):
+    """A leg cannot hold the transition curves of its two turns at any allowed speed."""
+
+    def __init__(self, message: str, leg: int, length_m: float, needed_m: float) -> None:
+        super().__init__(message)
+        self.leg = leg
+        self.length_m = length_m
+        self.needed_m = needed_m
+
+
+class GeofenceViolationError(PlannerError, ValueError):
+    """The planned path leaves the water polygon."""
+
+    def __init__(self, message: str, element: str, s_m: float, x_m: float, y_m: float) -> None:
+        super().__init__(message)
+        self.element = element
+        self.s_m = s_m
+        self.x_m = x_m
+        self.y_m = y_m
+
+
+class MissionFileError(PlannerError, ValueError):
+    """A mission or geofence file cannot be read; the message names the file and key/line."""

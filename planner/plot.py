@@ -1,0 +1,94 @@
+"""Plot a planned path like the paper's Figs. 2-3 and §5.3: map, one turn in detail, profiles.
+
+Uses matplotlib's Agg backend (files only, no display). The map shows the geofence (water),
+the legs through the waypoints, the sampled path and every turn's key points; the detail
+panel labels the key points of the sharpest turn; the bottom panel shows curvature and
+speed reference against arc length.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from planner.path import PlannedPath
+
+
+def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "") -> None:
+    """Render ``path`` (and optional local-frame shapely ``geofence``) to an image file."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 8), layout="constrained")
+    grid = fig.add_gridspec(2, 2, height_ratios=[2.2, 1], width_ratios=[1.6, 1])
+    ax_map = fig.add_subplot(grid[0, 0])
+    ax_turn = fig.add_subplot(grid[0, 1])
+    ax_prof = fig.add_subplot(grid[1, :])
+    wp = path.waypoints_xy_m
+    legs = np.vstack([wp, wp[:1]]) if path.closed else wp
+    turns = [t for t in path.turns if t.key_points]
+    for ax in (ax_map, ax_turn):
+        if geofence is not None:
+            for g in getattr(geofence, "geoms", [geofence]):
+                xs, ys = g.exterior.xy
+                ax.fill(xs, ys, color="#cfe6f7", zorder=0, label="water (geofence)" if ax is ax_map else None)
+                for hole in g.interiors:
+                    hx, hy = hole.xy
+                    ax.fill(hx, hy, color="white", zorder=0)
+        ax.plot(legs[:, 0], legs[:, 1], "--", color="0.5", lw=0.8, label="legs")
+        ax.plot(wp[:, 0], wp[:, 1], "ks", ms=4, label="waypoints")
+        ax.plot(path.x_m, path.y_m, "-", color="C0", lw=1.4, label="planned path")
+        for t in turns:
+            xy = np.array(list(t.key_points.values()))
+            ax.plot(xy[:, 0], xy[:, 1], "o", color="C3" if t.speed_lowered else "C1", ms=3.5,
+                    label=None)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x east (m)")
+        ax.set_ylabel("y north (m)")
+    if turns:
+        ax_map.plot([], [], "o", color="C1", ms=3.5, label="key points")
+    if any(t.speed_lowered for t in turns):
+        ax_map.plot([], [], "o", color="C3", ms=3.5, label="key points (lowered speed)")
+    pad = 0.08 * max(np.ptp(path.x_m), np.ptp(path.y_m), 10.0)
+    lo = np.array([path.x_m.min() - pad, path.y_m.min() - pad])
+    hi = np.array([path.x_m.max() + pad, path.y_m.max() + pad])
+    if geofence is not None:
+        # Show the shore around the path, but not kilometres of fjord.
+        reach = 600.0 + 2.0 * pad
+        fx0, fy0, fx1, fy1 = geofence.bounds
+        lo = np.minimum(lo, np.maximum([fx0, fy0], lo - reach))
+        hi = np.maximum(hi, np.minimum([fx1, fy1], hi + reach))
+    ax_map.set_xlim(lo[0], hi[0])
+    ax_map.set_ylim(lo[1], hi[1])
+    ax_map.legend(loc="best", fontsize=8)
+    ax_map.set_title(title or f"planned path, {path.length_m:.0f} m, {len(path)} sub-waypoints")
+    if turns:
+        t = max(turns, key=lambda t: abs(t.deflection_rad))
+        xy = np.array(list(t.key_points.values()))
+        for name, (x, y) in t.key_points.items():
+            ax_turn.annotate(name, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=9)
+        corner = wp[t.waypoint_index]
+        allxy = np.vstack([xy, corner])
+        half = 0.6 * max(np.ptp(allxy[:, 0]), np.ptp(allxy[:, 1]), 5.0)
+        cx, cy = 0.5 * (allxy.min(axis=0) + allxy.max(axis=0))
+        ax_turn.set_xlim(cx - half, cx + half)
+        ax_turn.set_ylim(cy - half, cy + half)
+        ax_turn.set_title(f"turn at waypoint {t.waypoint_index}: {np.degrees(t.deflection_rad):.0f}°, "
+                          f"{t.kind}")
+    ax_prof.plot(path.s_m, path.curvature_1pm, color="C0", label="curvature (1/m)")
+    ax_prof.axhline(path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8)
+    ax_prof.axhline(-path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8, label="±κ_max at cruise")
+    ax_prof.set_xlabel("arc length s (m)")
+    ax_prof.set_ylabel("curvature (1/m)")
+    ax_speed = ax_prof.twinx()
+    ax_speed.plot(path.s_m, path.speed_mps, color="C2", label="speed reference (m/s)")
+    ax_speed.set_ylabel("speed (m/s)")
+    ax_speed.set_ylim(0, 1.15 * path.limits.speed_mps)
+    lines = ax_prof.get_legend_handles_labels()
+    lines2 = ax_speed.get_legend_handles_labels()
+    ax_prof.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
+    fig.savefig(file, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,141 @@
+"""The sans-IO GCS core on a simulated clock, with frames built by the dialect's encoder."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dialect import messages as dm
+from dialect._generated import oceano as mav
+from dialect.budget import realistic_samples
+from dialect.stream import Encoder, Frame, FrameParser
+from gcs.core import Alive, CommandError, CoreConfig, GcsCore, Notice, Publish, Send
+
+
+def _boat_frames(sysid: int, samples, batch: int = 5) -> list[bytes]:
+    enc = Encoder(sysid, 1)
+    return [enc.encode(b) for b in dm.split_batches(samples, batch)]
+
+
+def _decode(actions) -> list:
+    out = []
+    for a in actions:
+        if isinstance(a, Send):
+            out += [e for e in FrameParser(datagram=True).feed(a.data) if isinstance(e, Frame)]
+    return out
+
+
+def test_samples_are_fused_and_published_per_estimate() -> None:
+    core = GcsCore(CoreConfig(lost_after_s=3.0))
+    samples = realistic_samples(50)
+    published = []
+    for k, f in enumerate(_boat_frames(3, samples)):
+        published += [a for a in core.receive("l", ("127.0.0.1", 1), f, 1.0 * k) if isinstance(a, Publish)]
+    states = [p.payload for p in published if p.what == "state"]
+    assert len(states) == 50  # one estimate per sample
+    last, truth = states[-1], samples[-1]
+    assert last["schema"] == "oceano.state/1" and last["sysid"] == 3
+    assert abs(last["x_m"] - truth.x_m) < 2.0 and last["sigma_pos_m"] < 0.5
+    assert core.stats["samples"] == 50
+
+
+def test_found_then_lost_then_found_again() -> None:
+    core = GcsCore(CoreConfig(lost_after_s=3.0))
+    frames = _boat_frames(2, realistic_samples(10))
+    acts = core.receive("l", "a", frames[0], 0.0)
+    assert Alive(2, True) in acts
+    assert not [a for a in core.tick(2.9) if isinstance(a, Alive)]
+    assert Alive(2, False) in core.tick(3.1)
+    assert Alive(2, True) in core.receive("l", "a", frames[1], 10.0)
+
+
+def test_beacon_origin_and_link_plan_then_retry_until_acked() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0))
+    core.receive("l", "boat", _boat_frames(1, realistic_samples(5))[0], 0.0)
+    first = _decode(core.tick(0.0))
+    names = [f.message.msgname for f in first]
+    assert names[0] == "HEARTBEAT" and first[0].sysid == 255  # the cycle's beacon leads
+    assert "OCEANO_ORIGIN" in names and "OCEANO_LINK_PLAN" in names
+    plan = next(f.message for f in first if f.message.msgname == "OCEANO_LINK_PLAN")
+    # Not acknowledged: sent again after the timeout, not before.
+    assert "OCEANO_LINK_PLAN" not in [f.message.msgname for f in _decode(core.tick(1.0))]
+    assert "OCEANO_LINK_PLAN" in [f.message.msgname for f in _decode(core.tick(3.0))]
+    enc = Encoder(1, 1)
+    for msgid, ref in ((mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0), (mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id)):
+        core.receive("l", "boat", enc.encode(dm.UplinkAck(msgid, ref, dm.Result.ACCEPTED)), 3.1)
+    later = [f.message.msgname for t in (6.0, 9.0) for f in _decode(core.tick(t))]
+    assert "OCEANO_LINK_PLAN" not in later and "OCEANO_ORIGIN" not in later
+
+
+def test_uplink_stays_within_the_gcs_slot() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0, window_points=20))
+    for sysid in (1, 2, 3):
+        core.receive("l", ("h", sysid), _boat_frames(sysid, realistic_samples(5))[0], 0.0)
+        core.command({"verb": "assign", "sysid": sysid, "waypoints": [[0, 0], [200, 0], [200, 100]]}, 0.0)
+    budget = core.plan.uplink_bytes_per_cycle + 21  # plus the beacon
+    for t in np.arange(0.0, 30.0, 1.0):
+        sent = sum(len(a.data) for a in core.tick(float(t)) if isinstance(a, Send) and a.addr == ("h", 1))
+        # Frames to one vessel never exceed the slot (the beacon goes to each address).
+        assert sent <= budget
+
+
+def test_windows_follow_progress_and_acks() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0, window_points=20, lookahead_points=30))
+    enc = Encoder(1, 1)
+    core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
+    core.receive("l", "b", enc.encode(dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0, dm.Result.ACCEPTED)), 0.0)
+    core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [300, 0]]}, 0.0)
+    windows = []
+    held_end, t = 0, 0.0
+    path = core.vessels[1].path
+    while held_end < path.total and t < 500:
+        t += 1.0
+        for f in _decode(core.tick(t)):
+            if f.message.msgname == "OCEANO_PATH_WINDOW":
+                w = dm.PathWindow.from_mavlink(f.message)
+                assert w.first_index == held_end  # contiguous, no gaps, nothing resent once acked
+                windows.append(w)
+                held_end = w.end_index
+                current = max(0, held_end - 25)  # the boat sails on
+                core.receive("l", "b", enc.encode(dm.PathAck(w.path_id, 0, held_end, current)), t + 0.3)
+    assert held_end == path.total and windows[0].flags & dm.WINDOW_NEW_PATH and windows[-1].last
+    assert path.retries_total == 0
+
+
+def test_unacknowledged_window_is_retried_then_reported() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0))
+    enc = Encoder(1, 1)
+    core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
+    core.receive("l", "b", enc.encode(dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0, dm.Result.ACCEPTED)), 0.0)
+    core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [100, 0]]}, 0.0)
+    sent, notices = 0, []
+    for t in np.arange(0.0, 40.0, 1.0):
+        core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], float(t))  # still alive
+        acts = core.tick(float(t))
+        sent += sum(f.message.msgname == "OCEANO_PATH_WINDOW" for f in _decode(acts))
+        notices += [a.text for a in acts if isinstance(a, Notice) and "unacknowledged" in a.text]
+    assert sent >= 6 and notices  # first send + 5 retries, then a typed notice, then backoff
+
+
+def test_commands_are_typed_errors() -> None:
+    core = GcsCore()
+    with pytest.raises(CommandError, match="unknown verb"):
+        core.command({"verb": "fly"}, 0.0)
+    with pytest.raises(CommandError, match="not known"):
+        core.command({"verb": "hold", "sysid": 9}, 0.0)
+    core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
+    with pytest.raises(CommandError, match="cannot be flown"):
+        core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [0, 0]]}, 0.0)
+    status, _ = core.command({"verb": "status"}, 1.0)
+    assert status["vessels"][0]["sysid"] == 1
+
+
+def test_garbage_and_bad_frames_are_counted_and_lose_nothing() -> None:
+    core = GcsCore()
+    frames = _boat_frames(4, realistic_samples(20))
+    corrupt = bytearray(frames[1])
+    corrupt[12] ^= 0x10
+    n = 0
+    for k, data in enumerate([b"\x00\xfd\xfd", frames[0], bytes(corrupt), b"junk" + frames[2], frames[3]]):
+        n += sum(isinstance(a, Publish) and a.what == "state" for a in core.receive("l", "b", data, float(k)))
+    assert n == 15 and core.stats["bad_frames"] >= 1
