@@ -11,13 +11,21 @@ Run: ``python benchmarks/estimator.py``.
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 
-import numpy as np
-from filterpy.kalman import KalmanFilter
+# Run as a script, this file's folder is sys.path[0] and its name would shadow the package.
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
-from estimator import EstimatorConfig, FleetFilter, H, Measurement, VesselFilter, make_model, predict, update
-from estimator.measurement import sensor_variances
+import numpy as np  # noqa: E402
+from filterpy.kalman import KalmanFilter  # noqa: E402
+
+from estimator import (  # noqa: E402
+    EstimatorConfig, FleetFilter, H, Measurement, VesselFilter, make_model, predict, update,
+)
+from estimator.measurement import sensor_variances  # noqa: E402
 
 
 def _best(fn, n, repeat=5):

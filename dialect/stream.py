@@ -29,6 +29,7 @@ INCOMPAT_SIGNED = 0x01
 MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
 
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mav.mavlink_map.items()}
+_MAX_LEN = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 
 
@@ -184,6 +185,11 @@ class FrameParser:
             crc_extra = _CRC_EXTRA.get(msgid)
             if crc_extra is None:
                 self._reject(BadKind.UNKNOWN_ID, f"message id {msgid}", events)
+                continue
+            if length > _MAX_LEN[msgid]:
+                # Longer than the message can be: a false start marker (checked before the CRC,
+                # so a chance CRC match inside garbage cannot swallow the frames behind it).
+                self._reject(BadKind.DECODE, f"message id {msgid}: {length} bytes > {_MAX_LEN[msgid]}", events)
                 continue
             if len(buf) < total:
                 break

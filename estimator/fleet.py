@@ -64,12 +64,26 @@ class FleetStepResult:
     reason: np.ndarray
 
 
-def _lin(terms):
-    """Sum of ``coef * value`` terms where coef None means 1; None if no terms."""
-    acc = None
+_CHUNK = 1024  # vessels per pass of the fleet step (keeps temporaries in L2)
+
+
+def _lin(terms, *, acc=None, own=False):
+    """``acc + Σ coef * value`` (coef None means 1), accumulated in place.
+
+    ``acc`` must be an array the caller owns. Without it, the result may alias an input
+    value (a single coefficient-one term) unless ``own`` asks for a fresh array.
+    """
     for coef, val in terms:
-        t = val if coef is None else coef * val
-        acc = t if acc is None else acc + t
+        if acc is None:
+            if coef is None:
+                acc = val.copy() if own or len(terms) > 1 else val
+            else:
+                acc = coef * val
+        elif coef is None:
+            acc += val
+        else:
+            t = coef * val
+            acc += t
     return acc
 
 
@@ -99,6 +113,9 @@ class FleetFilter:
         self._stamp = np.zeros(cap, dtype=np.intp)
         pat = self.model.pattern
         self._pattern = pat
+        self._cols = [[j for j in range(3) if pat[i][j]] for i in range(3)]
+        # FP[i, k] is read by the unique entries (i, l), l >= i, for k in cols[l]
+        self._fp_cols = [sorted({k for l in range(i, 3) for k in self._cols[l]}) for i in range(3)]
 
     # ----------------------------------------------------------------- slots
     def _grow(self, need: int) -> None:
@@ -210,45 +227,75 @@ class FleetFilter:
             Frames lost (all components masked, time still advances).
         """
         idx = np.asarray(indices, dtype=np.intp)
-        self._check(idx)
         B = idx.size
         t_s = np.asarray(t_s, dtype=float)
         z = np.asarray(z, dtype=float)
         valid = np.asarray(valid, dtype=bool)
         lost = np.zeros(B, dtype=bool) if lost is None else np.asarray(lost, dtype=bool)
+        if idx.ndim != 1:
+            raise EstimatorShapeError(f"indices has shape {idx.shape}, expected (B,)")
         if t_s.shape != (B,) or z.shape != (B, 8) or valid.shape != (B, 8) or lost.shape != (B,):
             raise EstimatorShapeError(
                 f"t_s{t_s.shape} z{z.shape} valid{valid.shape} lost{lost.shape} do not match B={B}"
             )
-        # Distinctness in O(B): with a repeated index the earlier write is overwritten.
-        order = np.arange(B)
-        self._stamp[idx] = order
-        if not np.array_equal(self._stamp[idx], order):
-            raise EstimatorShapeError("indices must be distinct within one step")
+        # Contiguous ascending slots (the GCS steps its whole fleet) are distinct by
+        # construction and are read and written through slices instead of gathers.
+        contiguous = B > 0 and (B == 1 or bool(np.all(idx[1:] - idx[:-1] == 1)))
+        if contiguous and 0 <= idx[0] and idx[-1] < self._t.size and self._active[idx[0]:idx[-1] + 1].all():
+            pass
+        else:
+            contiguous = False
+            self._check(idx)
+            # Distinctness in O(B): with a repeated index the earlier write is overwritten.
+            order = np.arange(B)
+            self._stamp[idx] = order
+            if not np.array_equal(self._stamp[idx], order):
+                raise EstimatorShapeError("indices must be distinct within one step")
         accepted = np.zeros(B, dtype=bool)
         late = np.zeros(B, dtype=bool)
         mask = np.zeros((8, B), dtype=bool)
         reason = np.zeros((8, B), dtype=np.int8)
         zT = z.T
         vT = valid.T
-        ini = self._init[idx]
-        if not np.all(ini):
+        # Chunks keep the ~100 temporaries of one chunk in L2; vessels are independent, so
+        # the numbers do not depend on the chunking.
+        for lo in range(0, B, _CHUNK):
+            hi = min(lo + _CHUNK, B)
+            c = slice(lo, hi)
+            self._step_chunk(
+                slice(int(idx[lo]), int(idx[hi - 1]) + 1) if contiguous else idx[c],
+                idx[c], t_s[c], zT[:, c], vT[:, c], lost[c], accepted[c], late[c], mask[:, c], reason[:, c],
+            )
+        return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
+
+    def _step_chunk(self, slots, idx, t_s, zT, vT, lost, accepted, late, mask, reason) -> None:
+        """One chunk of :meth:`step`; ``slots`` is a slice (contiguous) or ``idx``."""
+        ini = self._init[slots]
+        if isinstance(slots, slice):
+            ini = ini.copy()  # a view would see _initialise's writes
+        all_ini = bool(ini.all())
+        if not all_ini:
             self._initialise(idx, ~ini, zT, vT, lost, t_s, accepted)
-        late = ini & ~(t_s > self._t[idx])
-        self._samples[idx[late], 1] += 1
-        work = ini & ~late
-        if np.all(work):
-            sel = slice(None)
-            widx = idx
+        np.logical_and(ini, ~(t_s > self._t[slots]), out=late)
+        if late.any():
+            self._samples[idx[late], 1] += 1
+            work = ini & ~late
+        elif all_ini:
+            work = None
+        else:
+            work = ini
+        if work is None:
+            self._predict_update(slots, t_s, zT, vT, lost, mask, reason)
+            accepted[:] = True
         else:
             sel = np.flatnonzero(work)
-            widx = idx[sel]
-        if widx.size:
-            m, r = self._predict_update(widx, t_s[sel], zT[:, sel], vT[:, sel], lost[sel])
-            mask[:, sel] = m
-            reason[:, sel] = r
-            accepted[sel] = True
-        return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
+            if sel.size:
+                m = np.zeros((8, sel.size), dtype=bool)
+                r = np.zeros((8, sel.size), dtype=np.int8)
+                self._predict_update(idx[sel], t_s[sel], zT[:, sel], vT[:, sel], lost[sel], m, r)
+                mask[:, sel] = m
+                reason[:, sel] = r
+                accepted[sel] = True
 
     def _initialise(self, idx, which, zT, vT, lost, t_s, accepted) -> None:
         sel = np.flatnonzero(which)
@@ -269,71 +316,91 @@ class FleetFilter:
         self._samples[slots, 0] += 1
         accepted[good] = True
 
-    def _predict_update(self, idx, t_s, zT, vT, lost):
-        B = idx.size
-        dt = t_s - self._t[idx]
-        X = self._x[:, :, idx]  # (3 comp, 3 axis, B)
-        Pu = self._P[:, :, idx]  # (6, 3, B)
+    def _predict_update(self, slots, t_s, zT, vT, lost, mask_out, reason_out) -> None:
+        """Predict and fuse; ``slots`` is a slice (arrays are views) or an index array."""
+        view = isinstance(slots, slice)
+        X = self._x[:, :, slots]  # (3 comp, 3 axis, B)
+        Pu = self._P[:, :, slots]  # (6, 3, B)
+        B = X.shape[2]
+        dt = t_s - self._t[slots]
         Fe, Qe = self.model.entries(dt)
-        pat = self._pattern
-        coef = [[None if pat[i][j] == 1 else Fe.get((i, j)) for j in range(3)] for i in range(3)]
-        cols = [[j for j in range(3) if pat[i][j]] for i in range(3)]
-        Pf = [[Pu[_UI[j, k]] for k in range(3)] for j in range(3)]
+        coef = self._coef_of(Fe)
+        cols = self._cols
 
         # predict: x = F x ; P = F P Fᵀ + Q, skipping structural zeros and ones
-        xs = [_lin([(coef[i][j], X[j]) for j in cols[i]]) for i in range(3)]
-        FP = [[_lin([(coef[i][j], Pf[j][k]) for j in cols[i]]) for k in range(3)] for i in range(3)]
+        xs = [_lin([(coef[i][j], X[j]) for j in cols[i]], own=True) for i in range(3)]
+        FP = {}
+        for i in range(3):
+            for k in self._fp_cols[i]:  # only the columns the unique entries of F P Fᵀ read
+                FP[i, k] = _lin([(coef[i][j], Pu[_UI[j, k]]) for j in cols[i]])
         Pn = {}
         for i, l in _UNIQUE:
-            Pn[i, l] = _lin([(coef[l][k], FP[i][k]) for k in cols[l]]) + Qe[i, l]
+            acc = _lin([(coef[l][k], FP[i, k]) for k in cols[l]], own=True)
+            acc += Qe[i, l]
+            Pn[i, l] = acc
 
         # mask, gate and rotate against the prior (measurement order)
-        hx = np.empty((8, B))
-        pd = np.empty((8, B))
-        for c in range(3):
-            for a in range(3):
-                m = 3 * a + c
-                if m < 8:
-                    hx[m] = xs[c][a]
-                    pd[m] = Pn[c, c][a]
+        hx = np.stack(xs, axis=1).reshape(9, B)[:8]
+        pd = np.stack([Pn[0, 0], Pn[1, 1], Pn[2, 2]], axis=1).reshape(9, B)[:8]
         prep = prepare(zT, vT, lost, hx, pd, self.config, self.gate_threshold, isotropic=True)
         maskf = prep.mask.astype(float)
 
-        # sequential scalar updates within each block (diagonal R)
+        # sequential scalar updates within each block (diagonal R); rows j::3 of the
+        # measurement hold component j of the x, y, yaw axes (α is not measured, so the
+        # third pass covers the x and y axes only)
         for j in range(3):
-            rows = _ROWS[j]
+            na = 3 if j < 2 else 2
+            Zj, Mj, Rj = prep.z[j::3], maskf[j::3], prep.r[j::3]
             if j < 2:
-                Zj, Mj, Rj = prep.z[rows], maskf[rows], prep.r[rows]
-            else:  # α is not measured: the yaw row of the third measurement stays masked
-                Zj = np.zeros((3, B))
-                Mj = np.zeros((3, B))
-                Rj = np.ones((3, B))
-                Zj[:2], Mj[:2], Rj[:2] = prep.z[rows], maskf[rows], prep.r[rows]
-            Pj = [Pn[(a, j) if a <= j else (j, a)] for a in range(3)]
+                Pj = [Pn[(a, j) if a <= j else (j, a)] for a in range(3)]
+            else:
+                Pj = [Pn[a, 2][:na].copy() for a in range(3)]
             s = Pj[j] + Rj
             w = Mj / s
-            y = Zj - xs[j]
+            y = Zj - xs[j][:na]
             if j == 0:
                 y[2] = wrap_angle(y[2])
-            wy = w * y
-            xs = [xs[a] + Pj[a] * wy for a in range(3)]
-            c = w * (2.0 - s * w)
+            y *= w  # w y
+            for a in range(3):
+                t = Pj[a] * y
+                xs[a][:na] += t
+            c = s * w
+            np.subtract(2.0, c, out=c)
+            c *= w
             cP = [c * Pj[a] for a in range(3)]
-            Pn = {(a, b): Pn[a, b] - cP[a] * Pj[b] for a, b in _UNIQUE}
+            if j < 2:
+                new = {}
+                for a, b in _UNIQUE:
+                    t = cP[a] * Pj[b]
+                    new[a, b] = np.subtract(Pn[a, b], t, out=t)
+                Pn = new
+            else:
+                for a, b in _UNIQUE:
+                    t = cP[a] * Pj[b]
+                    Pn[a, b][:na] -= t
         xs[0][2] = wrap_angle(xs[0][2])
 
-        Xo = np.empty((3, 3, B))
-        for a in range(3):
-            Xo[a] = xs[a]
-        Po = np.empty((6, 3, B))
-        for n, ij in enumerate(_UNIQUE):
-            Po[n] = Pn[ij]
-        self._x[:, :, idx] = Xo
-        self._P[:, :, idx] = Po
-        self._t[idx] = t_s
-        self._samples[idx, 0] += 1
+        if view:
+            for a in range(3):
+                X[a] = xs[a]
+            for n, ij in enumerate(_UNIQUE):
+                Pu[n] = Pn[ij]
+            self._samples[slots, 0] += 1
+        else:
+            self._x[:, :, slots] = np.stack(xs)
+            self._P[:, :, slots] = np.stack([Pn[ij] for ij in _UNIQUE])
+            self._samples[slots, 0] += 1
+        self._t[slots] = t_s
+        mask_out[...] = prep.mask
         if not prep.mask.all():
-            flat = prep.reason.astype(np.intp) + (len(REASONS) + 1) * np.arange(B)
-            hist = np.bincount(flat.ravel(), minlength=(len(REASONS) + 1) * B)
-            self._masked[idx] += hist.reshape(B, len(REASONS) + 1)[:, 1:]
-        return prep.mask, prep.reason
+            reason_out[...] = prep.reason
+            # masked components are few: count them sparsely per (vessel, reason)
+            flat = np.flatnonzero(prep.reason)
+            code = prep.reason.reshape(-1)[flat].astype(np.intp)
+            nr = len(REASONS)
+            hist = np.bincount((flat % B) * nr + (code - 1), minlength=nr * B).reshape(B, nr)
+            self._masked[slots] += hist
+
+    def _coef_of(self, Fe):
+        pat = self._pattern
+        return [[None if pat[i][j] == 1 else Fe.get((i, j)) for j in range(3)] for i in range(3)]

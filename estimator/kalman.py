@@ -30,14 +30,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _dposv
 
 from estimator.errors import EstimatorConfigError, EstimatorShapeError
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     """Wrap angles (rad) to (-π, π]."""
+    a = np.asarray(a, dtype=float)
+    # Angles already inside (-π, π) are returned as they are (also exactly: the formula
+    # below can move them by an ulp); np.remainder is slow (~10 ns per element), so it
+    # runs only when some angle needs wrapping.
+    inside = np.abs(a) < np.pi
+    if inside.all():
+        return a.copy()
     # remainder is in [0, 2π), so π - remainder(π - a) is in (-π, π] as the convention wants.
-    return np.pi - np.remainder(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+    return np.where(inside, a, np.pi - np.remainder(np.pi - a, 2.0 * np.pi))
 
 
 _EYES: dict[int, np.ndarray] = {}
@@ -95,7 +103,29 @@ def predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray) -> tuple
         Prior state (n,) and covariance (n, n).
     """
     # F P Fᵀ + Q is symmetric up to rounding; the update symmetrises once per cycle.
-    return F.dot(x), F.dot(P).dot(F.T) + Q
+    P = F.dot(P).dot(F.T)
+    P += Q
+    return F.dot(x), P
+
+
+#: Measurement matrix ``[I₈ | 0]`` of the nine-state filter: component i observes state i.
+H_SELECT: np.ndarray = np.hstack([np.eye(8), np.zeros((8, 1))])
+H_SELECT.setflags(write=False)
+
+
+def _selects_leading(H: np.ndarray) -> bool:
+    # Identity test only: a content test would cost as much as the matmuls it saves, and
+    # H_SELECT is read-only, so its contents cannot have changed.
+    return H is H_SELECT
+
+
+def _spd_solve(S: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+    """``S⁻¹ rhs`` by Cholesky (LAPACK ``dposv``); None if ``S`` is not positive-definite.
+
+    ``np.linalg.inv`` costs ~7 µs on an 8×8 through its gufunc machinery; ``dposv`` ~1.5 µs.
+    """
+    _, sol, info = _dposv(S, rhs)
+    return sol if info == 0 else None
 
 
 def update(
@@ -122,7 +152,8 @@ def update(
     R : ndarray, (m, m)
         Measurement noise covariance.
     H : ndarray, (m, n)
-        Measurement matrix.
+        Measurement matrix. :data:`H_SELECT` (``[I₈ | 0]``) takes a fast path that
+        indexes instead of multiplying; any other ``H`` gives the same numbers generically.
     mask : ndarray of bool, (m,), optional
         ``True`` where the component is valid (``λ_i = 1``); default all valid.
     angular : ndarray of bool, (m,), optional
@@ -150,41 +181,61 @@ def update(
         if mask.shape != (m,):
             raise EstimatorShapeError(f"mask has shape {mask.shape}, expected ({m},)")
         mask = mask & np.isfinite(z)
-    every = bool(mask.all())
-    PHT = P.dot(H.T)
+    # Byte test instead of mask.all(): a bool array's bytes are 0/1, and the reduction
+    # machinery costs ~1 µs on 8 elements.
+    every = b"\x00" not in mask.tobytes()
+    select = _selects_leading(H)
+    PHT = P[:, :m] if select else P.dot(H.T)
     if every:
-        y = z - H.dot(x)
-        S = H.dot(PHT) + R
+        y = z - (x[:m] if select else H.dot(x))
+        S = (P[:m, :m] + R) if select else (H.dot(PHT) + R)
     else:
-        y = np.where(mask, z, 0.0) - H.dot(x)
+        y = np.where(mask, z, 0.0) - (x[:m] if select else H.dot(x))
         y[~mask] = 0.0
     if angular is not None:
         y[angular] = wrap_angle(y[angular])
-    if every:
-        SI = np.linalg.inv(S)
-        K = PHT.dot(SI)
-    elif gain == "subset":
-        # Zero the masked rows of H and decouple them in S: S⁻¹ is then block-diagonal and
-        # its valid block is exactly (H_v P H_vᵀ + R_vv)⁻¹, so K's masked columns vanish.
-        mf = mask.astype(float)
-        PHT = PHT * mf
-        S = (mf[:, None] * H.dot(PHT)) + R * np.outer(mf, mf) + np.diag(1.0 - mf)
-        SI = np.linalg.inv(S)
-        K = PHT.dot(SI)
+    SI = None
+    if every or gain == "subset":
+        if not every:
+            # Zero the masked rows of H and decouple them in S: S⁻¹ is then block-diagonal
+            # and its valid block is exactly (H_v P H_vᵀ + R_vv)⁻¹, so K's masked columns
+            # vanish.
+            mf = mask.astype(float)
+            PHT = PHT * mf
+            S = (mf[:, None] * (PHT[:m] if select else H.dot(PHT))) + R * np.outer(mf, mf) + np.diag(1.0 - mf)
+        # One Cholesky solve gives both Kᵀ = S⁻¹ (P Hᵀ)ᵀ and S⁻¹ y (for the NIS).
+        rhs = np.empty((n + 1, m))
+        rhs[:n] = PHT
+        rhs[n] = y
+        sol = _spd_solve(S, rhs.T)
+        if sol is None:  # not positive-definite: the general inverse (raises if singular)
+            SI = np.linalg.inv(S)
+            K = PHT.dot(SI)
+            Siy = SI.dot(y)
+        else:
+            K = sol[:, :n].T
+            Siy = sol[:, n]
     elif gain == "paper":
         mf = mask.astype(float)
-        S_full = H.dot(PHT) + R
+        S_full = (P[:m, :m] + R) if select else (H.dot(PHT) + R)
         K = PHT.dot(np.linalg.inv(S_full)) * mf
         S = S_full * np.outer(mf, mf) + np.diag(1.0 - mf)
         SI = np.linalg.inv(S)
+        Siy = SI.dot(y)
     else:
         raise EstimatorConfigError(f"gain={gain!r} must be 'subset' or 'paper'")
     x = x + K.dot(y)
     # Joseph form: P = (I - K H) P (I - K H)ᵀ + K R Kᵀ, valid for any K.
     I_KH = _eye(n) - K.dot(H)
-    P = I_KH.dot(P).dot(I_KH.T) + K.dot(R).dot(K.T)
-    P += P.T
+    P = I_KH.dot(P).dot(I_KH.T)
+    P += K.dot(R).dot(K.T)
+    # Not ``P += P.T``: the overlap forces numpy to copy P.T first, which costs more.
+    P = P + P.T
     P *= 0.5
     dof = m if every else int(mask.sum())
-    nis = float(y.dot(SI.dot(y))) if dof else 0.0
-    return x, P, UpdateInfo(y=y, S=S, K=K, mask=mask, nis=nis, dof=dof)
+    nis = float(y.dot(Siy)) if dof else 0.0
+    # Frozen-dataclass __init__ sets each field through object.__setattr__ (~1 µs here);
+    # filling __dict__ directly builds the identical object.
+    info = object.__new__(UpdateInfo)
+    info.__dict__.update(y=y, S=S, K=K, mask=mask, nis=nis, dof=dof)
+    return x, P, info

@@ -131,6 +131,20 @@ class Prepared:
     rxy: np.ndarray
 
 
+_VARIANCES: dict[NoiseConfig, np.ndarray] = {}
+
+
+def _variances(noise: NoiseConfig) -> np.ndarray:
+    # NoiseConfig is frozen (hashable); the cached array is read-only.
+    v = _VARIANCES.get(noise)
+    if v is None:
+        if len(_VARIANCES) >= 64:
+            _VARIANCES.clear()
+        v = _VARIANCES[noise] = sensor_variances(noise)
+        v.setflags(write=False)
+    return v
+
+
 def sensor_variances(noise: NoiseConfig) -> np.ndarray:
     """Variances of the eight components with body accelerations, (8,)."""
     s_ax, s_ay = noise.accel_sigma_mps2
@@ -155,7 +169,12 @@ def _precheck(zT: np.ndarray, validT: np.ndarray, lost: np.ndarray) -> tuple[np.
 
 
 def _reasons(mask, validT, finite, lost, no_h) -> np.ndarray:
-    code = np.where(validT, np.where(finite, GATE, NONFINITE), INVALID).astype(np.int8)
+    # int8 arithmetic instead of np.where over (8, B): where(c, a, b) = b + c (a - b) with
+    # c a bool viewed as 0/1, ~1 ns per element faster each, and exact on small integers.
+    code = finite.view(np.int8) * np.int8(GATE - NONFINITE)
+    code += np.int8(NONFINITE - INVALID)
+    code *= validT.view(np.int8)
+    code += np.int8(INVALID)
     if lost.any():
         code[:, lost] = LOST
     ca, cb = code[_IAX], code[_IAY]
@@ -164,8 +183,9 @@ def _reasons(mask, validT, finite, lost, no_h) -> np.ndarray:
     code[_IAY] = np.where((cb == GATE) & (ca != GATE), ca, cb)
     if no_h is not None:
         for i in (_IAX, _IAY):
-            code[i] = np.where(no_h & (code[i] == GATE), NO_HEADING, code[i])
-    return np.where(mask, np.int8(OK), code)
+            code[i] = np.where(no_h & (code[i] == GATE), np.int8(NO_HEADING), code[i])
+    code *= (~mask).view(np.int8)  # OK (0) where used
+    return code
 
 
 def _rotate(ax, ay, heading, hvar, noise: NoiseConfig, isotropic: bool):
@@ -214,7 +234,7 @@ def prepare(
         Use the isotropic acceleration noise bound (see module docstring).
     """
     noise = config.noise
-    var = sensor_variances(noise)
+    var = _variances(noise)
     B = zT.shape[1]
     ok, finite = _precheck(zT, validT, lost)
     z = np.where(ok, zT, 0.0)

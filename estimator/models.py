@@ -207,6 +207,7 @@ class DragModel(_BlockModel):
         self._terms_u = us
         self._kmax = float(self.k.max())
         self._terms_n = np.array(need)
+        self._shifted: dict[int, np.ndarray] = {}
 
     def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
         """Non-constant entries of the F and Q blocks, each a (3, B) array (axis, b).
@@ -229,14 +230,25 @@ class DragModel(_BlockModel):
         else:
             umax = kmax * dtmax
         nt = int(self._terms_n[min(int(np.ceil(umax * 100.0)), 200)])
-        nv = max(nt, 6)
-        Vt = np.empty((nv, B))  # powers of T, row n = T**n
+        # The base power T^p of each entry is folded into the coefficient matrix (row e
+        # shifted right by p_e), so one matmul against T^0..T^(nt+4) gives the entries.
+        A = self._shifted.get(nt)
+        if A is None:
+            A = np.zeros((27, nt + 5))
+            for e in range(9):
+                p = int(self._base_power9[e])
+                A[3 * e:3 * e + 3, p:p + nt] = self._At[3 * e:3 * e + 3, :nt]
+            A = self._shifted[nt] = A
+        nv = nt + 5
+        Vt = np.empty((nv, B))  # powers of T, row n = T**n, filled by doubling
         Vt[0] = 1.0
         Vt[1] = dt
-        for n in range(2, nv):
-            np.multiply(Vt[n - 1], dt, out=Vt[n])
-        S = (self._At[:, :nt] @ Vt[:nt]).reshape(9, 3, B)
-        S *= Vt[self._base_power9][:, None, :]
+        have = 2
+        while have < nv:
+            take = min(have - 1, nv - have)
+            np.multiply(Vt[1:take + 1], Vt[have - 1], out=Vt[have:have + take])
+            have += take
+        S = (A @ Vt).reshape(9, 3, B)
         Fe = {(0, 1): np.broadcast_to(dt, (3, B)), (0, 2): S[0], (1, 2): S[1], (2, 2): S[2]}
         Qe = {ij: S[e] for e, ij in enumerate(_Q_ENTRIES, start=3)}
         if any_big:

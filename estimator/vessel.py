@@ -17,7 +17,7 @@ import numpy as np
 
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorStateError
-from estimator.kalman import predict, update, wrap_angle
+from estimator.kalman import H_SELECT, predict, update, wrap_angle
 from estimator.measurement import (
     REASONS,
     Measurement,
@@ -27,8 +27,8 @@ from estimator.measurement import (
 from estimator.models import make_model
 
 #: Measurement matrix ``[I₈ | 0]``: each component observes the state entry of the same index.
-H: np.ndarray = np.hstack([np.eye(8), np.zeros((8, 1))])
-H.setflags(write=False)
+#: The same object as :data:`estimator.kalman.H_SELECT`, so :func:`update` indexes with it.
+H: np.ndarray = H_SELECT
 _ANGULAR = np.zeros(8, dtype=bool)
 _ANGULAR[6] = True
 _SAMPLE_COUNTERS = ("updates", "late", "uninitialised")

@@ -15,15 +15,16 @@ Threading: zenoh runs queryable callbacks (and so the command handler) on its ow
 never on the caller's asyncio loop. :func:`asyncio_handler` turns a coroutine function into
 a handler that runs on the GCS loop and waits for its result.
 
-Payload contract (all fields optional except ``schema``; what the console reads):
+Payload contract (the GCS core builds them; all fields optional except ``schema``; the
+console reads the ones named here and shows ``-`` for what is missing):
 
-- ``oceano.state/1``: ``sysid``, ``dialect`` ("oceano" | "standard"), ``t_s``, ``x_m``,
-  ``y_m`` (local ENU), ``lat_deg``, ``lon_deg``, ``speed_mps``, ``heading_rad`` (ENU yaw,
-  CCW from east), ``pos_sigma_m`` (or ``sigma_x_m``/``sigma_y_m``), ``mission_index``,
-  ``mission_total`` (or ``progress``, 0..1).
-- ``oceano.path/1``: ``sysid``, ``points`` (list of ``[x_m, y_m]``), ``active_index``.
-- ``oceano.link/1``: ``sysid``, ``loss_fraction`` (0..1) or ``loss_pct``, plus whatever
-  the link statistics hold (airtime, bytes, frames).
+- ``oceano.state/1``: ``sysid``, ``kind`` ("oceano" | "standard"), ``t_s``, ``x_m``, ``y_m``
+  (local ENU), ``lat_deg``, ``lon_deg``, ``speed_mps``, ``heading_rad`` (ENU yaw, CCW from
+  east), ``sigma_pos_m`` (or ``sigma_x_m`` and ``sigma_y_m``), ``mission``
+  (``current_index``, ``total``, ``progress`` 0..1).
+- ``oceano.path/1``: ``sysid``, ``path_id``, ``points`` (a count, or a list of points),
+  ``x_m``, ``y_m``, ``lat_deg``, ``lon_deg``.
+- ``oceano.link/1``: ``sysid``, ``loss`` (fraction 0..1), ``lost``, frame counts, airtime.
 """
 
 from __future__ import annotations
@@ -468,7 +469,12 @@ class FleetBus:
         return self
 
     def close(self) -> None:
-        """Undeclare everything and close the session. Idempotent, never raises ZError."""
+        """Undeclare everything and close the session. Idempotent.
+
+        zenoh waits for callbacks still running (a command handler, say) before it
+        closes; if they outlast its close timeout this raises :class:`BusError`, and the
+        bus counts as closed anyway.
+        """
         if self._closed:
             return
         self._closed = True
@@ -489,7 +495,10 @@ class FleetBus:
             except Exception:  # already gone with a dying session: nothing left to free
                 pass
         if session is not None:
-            session.close()
+            try:
+                session.close()
+            except Exception as exc:
+                raise BusError(f"closing the zenoh session of fleet {self.fleet!r}: {exc}") from exc
 
     def __enter__(self) -> FleetBus:
         return self.open()
@@ -528,7 +537,10 @@ class FleetBus:
     def put(self, sysid: int, kind: str, payload: Mapping[str, Any]) -> bool:
         """Encode and put one payload of ``kind``; returns whether it was put.
 
-        Never blocks on the network: the publisher drops when its queue is full.
+        Never blocks on a slow subscriber: with congestion control *drop*, a put to a
+        full transmission queue waits at most zenoh's
+        ``transport/link/tx/queue/congestion_control/drop/wait_before_drop`` (1 ms by
+        default) and then drops that sample for that subscriber only.
 
         Raises
         ------

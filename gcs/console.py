@@ -122,13 +122,19 @@ class FleetView:
         return True
 
     def liveliness(self, key: str, alive: bool) -> bool:
-        """A liveliness token ``vessel/<sysid>/alive`` appeared (True) or went (False)."""
+        """A liveliness token ``vessel/<sysid>/alive`` appeared (True) or went (False).
+
+        Returns whether the vessel's presence changed (a token learnt twice, from the
+        subscriber's history and from a query, changes it once).
+        """
         parsed = parse_vessel_key(key)
         if parsed is None or parsed[0] != self.fleet or parsed[2] != ALIVE:
             self.ignored["foreign_key"] += 1
             return False
-        self._vessel(parsed[1]).alive = bool(alive)
-        return True
+        view = self._vessel(parsed[1])
+        changed = view.alive is not bool(alive)
+        view.alive = bool(alive)
+        return changed
 
     def presence_synced(self) -> None:
         """The caller has learnt every existing token (its liveliness query is complete).
@@ -144,8 +150,14 @@ class FleetView:
         return sum(n for reason, n in self.ignored.items() if reason.startswith("schema:"))
 
     def status(self, view: VesselView, now_s: float) -> str:
-        """``alive``, ``lost`` (token withdrawn, or none after :meth:`presence_synced`), ``stale`` (token held, data old) or ``-``."""
+        """``alive``, ``lost``, ``stale`` (token held, data old) or ``-`` (not known yet).
+
+        ``lost``: the token was withdrawn, or there is none after :meth:`presence_synced`,
+        or (presence unknown) the link payload says ``lost``.
+        """
         if view.alive is False or (view.alive is None and self.presence_known):
+            return "lost"
+        if view.alive is None and (view.link or {}).get("lost") is True:
             return "lost"
         if view.last_seen_s is not None and now_s - view.last_seen_s > self.stale_after_s:
             return "stale"
@@ -153,32 +165,44 @@ class FleetView:
 
     @staticmethod
     def mission(view: VesselView) -> str:
-        """``index/total pct%`` from the state, else the path's active index; or ``-``."""
-        index = _num(view.state, "mission_index")
-        total = _num(view.state, "mission_total")
+        """``index/total pct%`` of the mission, or ``pct%``, or ``-``.
+
+        Read from the state's ``mission`` object (``current_index``, ``total``,
+        ``progress``), else flat ``mission_index``/``mission_total``/``progress`` fields,
+        else the path's ``active_index`` and its number of ``points``.
+        """
+        s = view.state or {}
+        mission = s.get("mission") if isinstance(s.get("mission"), dict) else None
+        index = _num(mission, "current_index", "index")
+        total = _num(mission, "total")
+        progress = _num(mission, "progress")
+        if index is None:
+            index, total = _num(s, "mission_index"), _num(s, "mission_total")
+        if progress is None:
+            progress = _num(s, "progress")
         if index is None and view.path:
-            index = _num(view.path, "active_index")
+            index = _num(view.path, "active_index", "current_index")
             points = view.path.get("points")
-            total = float(len(points)) if isinstance(points, list) else _num(view.path, "count")
+            total = float(len(points)) if isinstance(points, list) else _num(view.path, "points")
         if index is not None and total:
-            return f"{int(index)}/{int(total)} {100.0 * index / total:3.0f}%"
-        progress = _num(view.state, "progress")
+            pct = 100.0 * progress if progress is not None else 100.0 * index / total
+            return f"{int(index)}/{int(total)} {pct:3.0f}%"
         return "-" if progress is None else f"{100.0 * progress:.0f}%"
 
     def row(self, view: VesselView, now_s: float) -> tuple[str, ...]:
         """The table cells of one vessel, formatted, in :data:`_COLUMNS` order."""
         s = view.state
         heading = _num(s, "heading_rad")
-        sigma = _num(s, "pos_sigma_m")
+        sigma = _num(s, "sigma_pos_m", "pos_sigma_m")
         if sigma is None:
             sx, sy = _num(s, "sigma_x_m"), _num(s, "sigma_y_m")
             if sx is not None and sy is not None:
                 sigma = math.sqrt(0.5 * (sx * sx + sy * sy))  # RMS per axis
         loss = _num(view.link, "loss_pct")
         if loss is None:
-            fraction = _num(view.link, "loss_fraction")
+            fraction = _num(view.link, "loss", "loss_fraction")
             loss = None if fraction is None else 100.0 * fraction
-        kind = (s or {}).get("dialect") or (s or {}).get("kind")
+        kind = (s or {}).get("kind") or (s or {}).get("dialect")
         seen = None if view.last_seen_s is None else max(0.0, now_s - view.last_seen_s)
         return (
             str(view.sysid),

@@ -92,6 +92,7 @@ class CoreConfig:
     limits: VehicleLimits = VehicleLimits()
     timing: UplinkTiming = UplinkTiming()
     link_stats_period_s: float = 1.0
+    release_slot_after_s: float = 30.0
 
 
 @dataclass
@@ -142,6 +143,7 @@ class GcsCore:
         self._plan_id = 0
         self._next_cycle_s: float | None = None
         self._rr = 0  # round-robin start of the uplink
+        self._pending: dict[int, list[dm.VesselSample]] = {}
         self.stats = {"frames": 0, "bad_frames": 0, "samples": 0, "decode_errors": 0, "uplink_bytes": 0,
                       "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0}
 
@@ -156,17 +158,36 @@ class GcsCore:
 
     # ------------------------------------------------------------------ receive
     def receive(self, link: str, addr: object, data: bytes, now_s: float) -> list[Action]:
-        """Bytes from a link (one datagram, or a serial read)."""
-        actions: list[Action] = []
-        pending: dict[int, list[dm.VesselSample]] = {}
+        """Bytes from a link (one datagram, or a serial read): :meth:`parse`, :meth:`handle`, :meth:`flush`."""
+        return self.handle(link, addr, self.parse(link, data), now_s) + self.flush()
+
+    def parse(self, link: str, data: bytes) -> list[Frame]:
+        """The verified frames in ``data``; bad ones are counted (the service logs the good ones)."""
+        frames = []
         for event in self.parser(link).feed(data):
             if isinstance(event, BadFrame):
                 self.stats["bad_frames"] += event.kind.value != "garbage"
-                continue
-            self._frame(link, addr, event, now_s, pending, actions)
-        if pending:
-            actions.extend(self._fuse(pending))
+            else:
+                frames.append(event)
+        return frames
+
+    def handle(self, link: str, addr: object, frames: list[Frame], now_s: float) -> list[Action]:
+        """Process verified frames from one link; samples wait for :meth:`flush`."""
+        actions: list[Action] = []
+        for frame in frames:
+            self._frame(link, addr, frame, now_s, self._pending, actions)
         return actions
+
+    def flush(self) -> list[Action]:
+        """Fuse every sample handled since the last flush, all vessels in one vectorised pass.
+
+        The service calls it once per event-loop iteration, after every datagram that was ready,
+        so a burst from many vessels costs a few fleet steps rather than one step per sample.
+        """
+        if not self._pending:
+            return []
+        pending, self._pending = self._pending, {}
+        return self._fuse(pending)
 
     def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
         if f.sysid == dm.GCS_SYSTEM_ID or f.sysid == 0:
@@ -251,13 +272,16 @@ class GcsCore:
             out: list[Action] = [Alive(ev.sysid, True),
                                  Notice("info", f"vessel {ev.sysid} {'found again' if ev.again else 'found'}",
                                         ev.sysid)]
-            out += self._replan(now_s)
+            if self.plan is None or self.plan.slot_of(ev.sysid) is None:
+                out += self._replan(now_s)
+            else:
+                self._queue_plan(v)  # it kept its slot; it may have rebooted and forgotten it
             return out
         if isinstance(ev, VesselLost):
-            out = [Alive(ev.sysid, False),
-                   Notice("warning", f"vessel {ev.sysid} lost: silent for {ev.silent_s:.1f} s", ev.sysid)]
-            out += self._replan(now_s)
-            return out
+            # The slot stays reserved for a while: a vessel behind a lossy link comes back, and
+            # re-planning the whole channel on every silence would make every vessel re-sync.
+            return [Alive(ev.sysid, False),
+                    Notice("warning", f"vessel {ev.sysid} lost: silent for {ev.silent_s:.1f} s", ev.sysid)]
         if isinstance(ev, DuplicateSysid):
             self.stats["duplicates"] += 1
             return [Notice("error", ev.detail, ev.sysid)]
@@ -270,8 +294,20 @@ class GcsCore:
         v.setup.append(Acked(dm.Origin(o.lat_deg, o.lon_deg, o.alt_m, v.sysid, dm.VESSEL_COMPONENT_ID),
                              mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0))
 
+    def _queue_plan(self, v: Vessel) -> None:
+        if self.plan is None or self.plan.slot_of(v.sysid) is None:
+            return
+        v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
+        v.setup.append(Acked(self.plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN,
+                             self.plan.plan_id))
+
+    def _planned(self, now_s: float) -> list[int]:
+        """Vessels that hold a slot: those heard within ``release_slot_after_s``."""
+        keep = self.config.release_slot_after_s
+        return sorted(r.sysid for r in self.registry.vessels.values() if now_s - r.last_seen_s <= keep)
+
     def _replan(self, now_s: float) -> list[Action]:
-        active = [VesselTraffic(r.sysid) for r in self.registry.active()]
+        active = [VesselTraffic(s) for s in self._planned(now_s)]
         self._plan_id = self._plan_id % 65535 + 1
         try:
             plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
@@ -283,9 +319,7 @@ class GcsCore:
         if self._next_cycle_s is None:
             self._next_cycle_s = now_s
         for slot in plan.slots:
-            v = self.vessels[slot.sysid]
-            v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
-            v.setup.append(Acked(plan.message_for(slot.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
+            self._queue_plan(self.vessels[slot.sysid])
         return [Notice("info", f"link plan {plan.plan_id}: {len(plan.slots)} vessels, {plan.rate_hz:g} Hz, "
                                f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
                                + (f" ({'; '.join(plan.notes)})" if plan.notes else ""))]
@@ -296,6 +330,8 @@ class GcsCore:
         actions: list[Action] = []
         for ev in self.registry.tick(now_s):
             actions.extend(self._registry_event(ev, now_s))
+        if self.plan is not None and [s.sysid for s in self.plan.slots] != self._planned(now_s):
+            actions.extend(self._replan(now_s))  # a vessel silent for long gives its slot back
         if self.plan is not None and self._next_cycle_s is not None and now_s >= self._next_cycle_s:
             # Keep the cycle's phase; skip whole cycles if the caller was late.
             missed = math.floor((now_s - self._next_cycle_s) / self.plan.cycle_s)

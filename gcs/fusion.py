@@ -67,8 +67,10 @@ def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarra
 class Fusion:
     """One :class:`~estimator.fleet.FleetFilter` for the fleet, keyed by system id."""
 
-    def __init__(self, config: EstimatorConfig | None = None) -> None:
+    def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 30.0) -> None:
         self.filter = FleetFilter(config or EstimatorConfig())
+        self.max_gap_s = max_gap_s
+        self.restarts = 0
         self._slot: dict[int, int] = {}
         self.samples_fused = 0
         self.samples_late = 0
@@ -88,9 +90,27 @@ class Fusion:
             return None
         return self.filter.state(self._slot[sysid])[2]
 
+    def _restart_after_gaps(self, sysid: int, samples: Sequence[VesselSample]) -> Sequence[VesselSample]:
+        """Samples to fuse; a silence longer than ``max_gap_s`` restarts the estimate.
+
+        Predicting across a long gap is meaningless (and numerically hopeless for the matrix
+        exponential), so the filter starts again from the first sample after the gap.
+        """
+        times = [s.time_boot_ms * 1e-3 for s in samples]
+        cut = 0
+        for k in range(1, len(times)):
+            if times[k] - times[k - 1] > self.max_gap_s:
+                cut = k
+        last = self.last_time(sysid)
+        if cut or (last is not None and times[cut] - last > self.max_gap_s):
+            self.reset(sysid)
+            self.restarts += 1
+        return samples[cut:]
+
     def fuse(self, batches: dict[int, Sequence[VesselSample]]) -> list[FusedState]:
         """Fuse every vessel's samples (each in time order); return one state per fused sample."""
         out: list[FusedState] = []
+        batches = {sysid: self._restart_after_gaps(sysid, s) for sysid, s in batches.items() if s}
         prepared = {sysid: to_estimator(s) for sysid, s in batches.items() if s}
         rounds = max((len(p[0]) for p in prepared.values()), default=0)
         for k in range(rounds):

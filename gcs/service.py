@@ -1,7 +1,8 @@
 """The GCS service: links, the protocol core, Zenoh, the tlog and MAVLink out, on asyncio.
 
-This is the thin I/O shell around :class:`gcs.core.GcsCore`. Every datagram is written to the
-tlog before the core sees it; the core's actions are carried out here (frames to the links,
+This is the thin I/O shell around :class:`gcs.core.GcsCore`. Every verified frame is written
+to the tlog before the core processes it (garbage and failed checksums are counted, not
+logged: a tlog holds frames); the core's actions are carried out here (frames to the links,
 payloads to Zenoh, liveliness tokens, log lines). Operator commands arrive on a Zenoh thread
 and are handed to the event loop, so the core is only ever touched from one thread.
 """
@@ -18,7 +19,6 @@ from typing import Any
 
 from .config import GcsConfig
 from .core import Alive, CommandError, CoreConfig, GcsCore, Notice, Publish, Send
-from .errors import GcsError
 from .mavlink_out import MavlinkOut
 from .tlog import TlogWriter
 from .transport import Link, UdpLink, is_datagram, open_link
@@ -69,6 +69,7 @@ class GcsService:
         self._last_mav_out = 0.0
         self._assigned: set[int] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._flush_scheduled = False
         self._boot = clock()
         self.ready = asyncio.Event()
 
@@ -86,7 +87,10 @@ class GcsService:
             self._mav_out_link = link
             log.info("MAVLink out: %s", self.config.mavlink_out)
         if self.bus is not None:
-            self.bus.serve_commands(self._command_from_thread)
+            from .bus import asyncio_handler
+
+            # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
+            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command))
 
     def local_address(self, i: int = 0) -> tuple[str, int]:
         link = self.links[f"link{i}"]
@@ -96,12 +100,28 @@ class GcsService:
     # ------------------------------------------------------------------ receive
     def _on_data(self, name: str, data: bytes, addr: Any) -> None:
         self.stats.datagrams += 1
-        if self._tlog is not None:
-            self._tlog.write(self.wall(), data)
         try:
-            actions = self.core.receive(name, addr, data, self.clock())
+            frames = self.core.parse(name, data)
+            if self._tlog is not None:
+                t = self.wall()
+                for f in frames:  # logged before they are processed
+                    self._tlog.write(t, f.raw)
+            actions = self.core.handle(name, addr, frames, self.clock())
         except Exception:  # the service keeps running; the tlog holds the input for a post-mortem
             log.exception("core failed on %d bytes from %s", len(data), addr)
+            return
+        self._execute(actions)
+        if not self._flush_scheduled and self._loop is not None:
+            # Fuse after every datagram that is ready now: one vectorised pass for the burst.
+            self._flush_scheduled = True
+            self._loop.call_soon(self._flush)
+
+    def _flush(self) -> None:
+        self._flush_scheduled = False
+        try:
+            actions = self.core.flush()
+        except Exception:
+            log.exception("fusion failed")
             return
         self._execute(actions)
 
@@ -136,7 +156,7 @@ class GcsService:
         if self.bus is None:
             return
         try:
-            getattr(self.bus, f"publish_{a.what}")(a.sysid, a.payload)
+            self.bus.put(a.sysid, a.what, a.payload)
         except Exception:  # a bus failure never stops fusion
             self.stats.publish_errors += 1
             log.exception("publishing %s of vessel %d failed", a.what, a.sysid)
@@ -166,16 +186,6 @@ class GcsService:
             raise
         self._execute(actions)
         return result
-
-    def _command_from_thread(self, request: dict) -> dict:
-        loop = self._loop
-        if loop is None:
-            raise GcsError("the GCS is not running")
-        fut = asyncio.run_coroutine_threadsafe(self._command_async(request), loop)
-        return fut.result(timeout=5.0)
-
-    async def _command_async(self, request: dict) -> dict:
-        return self.command(request)
 
     # --------------------------------------------------------------------- loop
     def _mavlink_out(self, now_s: float) -> None:

@@ -4,14 +4,14 @@ The console opens a zenoh session in client mode towards the GCS (or any router 
 mesh), subscribes to ``oceano/<fleet>/vessel/**`` and to the vessels' liveliness tokens
 (with history, so it learns tokens that already exist), then asks the GCS's queryables for
 the latest state, path and link of every vessel, so a console started late shows the whole
-fleet at once. The table is redrawn about once a second until Ctrl-C or ``--duration``.
+fleet at once; it asks again whenever a GCS's queryables (re)appear. The table is redrawn about once a second until Ctrl-C or ``--duration``.
 ``--once`` prints the table after the initial query and exits. ``--json`` prints one
 compact JSON object per received payload instead, flushed line by line::
 
     {"key": "oceano/default/vessel/2/state", "via": "sub", "payload": {...}, "recv_wall_s": ...}
 
-``via`` is ``get`` (initial or re-query reply), ``sub`` (a put) or ``liveliness`` (then
-``alive`` replaces ``payload``). If the router goes away the client keeps retrying; when it
+``via`` is ``get`` (initial or re-query reply), ``sub`` (a put) or ``liveliness`` (one
+line per presence change, with ``alive`` instead of ``payload``). If the router goes away the client keeps retrying; when it
 is back, the console re-queries, so paths put while it was away are not missed. Zenoh's own
 logs stay off unless ``--zenoh-log LEVEL`` is given (they go to stdout, RUST_LOG wins).
 """
@@ -61,7 +61,6 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     import zenoh
-    import zenoh.handlers
 
     from gcs.bus import KINDS, BusConfig, BusError, fleet_prefix
     from gcs.console import FleetView
@@ -83,29 +82,35 @@ def run(args: argparse.Namespace) -> int:
     pending = {"n": 0}
     pending_lock = threading.Lock()
 
-    def query_done() -> None:
+    def drain(replies, what: str) -> None:
+        # A callback's drop may run before its last replies do, so the replies are read
+        # from zenoh's channel here, in order, and the end of the query comes after them.
+        for reply in replies:
+            events.put((what, reply))
+        if what == "alive":
+            events.put(("synced", None))
         with pending_lock:
             pending["n"] -= 1
         events.put(("done", None))
 
-    def alive_done() -> None:
-        events.put(("synced", None))
-        query_done()
+    def start_drain(replies, what: str) -> None:
+        threading.Thread(target=drain, args=(replies, what), daemon=True).start()
 
-    def ask(session: zenoh.Session) -> None:
-        selectors = [f"{prefix}/vessel/*/{kind}" for kind in KINDS]
+    queriers: dict[str, zenoh.Querier] = {}
+    matching: dict[str, bool] = {}
+
+    def ask(kinds) -> None:
+        kinds = list(kinds)
         with pending_lock:
-            pending["n"] += len(selectors) + 1
-        for selector in selectors:
-            session.get(selector,
-                        zenoh.handlers.Callback(lambda r: events.put(("get", r)), query_done),
-                        target=zenoh.QueryTarget.ALL,
-                        consolidation=zenoh.ConsolidationMode.NONE,
-                        timeout=max(0.1, args.wait))
-        session.liveliness().get(
-            f"{prefix}/vessel/*/alive",
-            zenoh.handlers.Callback(lambda r: events.put(("alive", r)), alive_done),
-            timeout=max(0.1, args.wait))
+            pending["n"] += len(kinds)
+        for kind in kinds:
+            start_drain(queriers[kind].get(), "get")
+
+    def ask_presence(session: zenoh.Session) -> None:
+        with pending_lock:
+            pending["n"] += 1
+        start_drain(session.liveliness().get(f"{prefix}/vessel/*/alive",
+                                             timeout=max(0.1, args.wait)), "alive")
 
     def emit(record: dict) -> None:
         sys.stdout.write(json.dumps(record, separators=(",", ":")) + "\n")
@@ -130,8 +135,7 @@ def run(args: argparse.Namespace) -> int:
             emit({"key": key, "via": via, "payload": payload, "recv_wall_s": now_s})
 
     def on_alive(key: str, alive: bool, now_s: float) -> None:
-        view.liveliness(key, alive)
-        if args.json:
+        if view.liveliness(key, alive) and args.json:
             emit({"key": key, "via": "liveliness", "alive": alive, "recv_wall_s": now_s})
 
     def handle(item: tuple) -> None:
@@ -147,13 +151,18 @@ def run(args: argparse.Namespace) -> int:
             on_alive(str(obj.ok.key_expr), True, now_s)
         elif what == "synced":
             view.presence_synced()
-        elif what == "transport" and obj.kind == zenoh.SampleKind.PUT:
-            print(f"oceano console: connected to {obj.transport.zid}; querying the fleet",
-                  file=sys.stderr, flush=True)
-            ask(session)
-        elif what == "transport":
-            print(f"oceano console: lost {obj.transport.zid}; retrying",
-                  file=sys.stderr, flush=True)
+        elif what == "matching":
+            kind, now_matching = obj
+            if now_matching and not matching[kind]:
+                # A GCS's queryable (re)appeared: the router came back, or a GCS joined
+                # after us. Ask again, so what it put while we were apart is not missed.
+                print(f"oceano console: {kind} source appeared; querying it",
+                      file=sys.stderr, flush=True)
+                ask([kind])
+            elif not now_matching and matching[kind]:
+                print(f"oceano console: {kind} source gone; waiting for it",
+                      file=sys.stderr, flush=True)
+            matching[kind] = now_matching
 
     def draw(final: bool) -> None:
         table = view.render(time.time())
@@ -179,10 +188,19 @@ def run(args: argparse.Namespace) -> int:
             session.declare_subscriber(f"{prefix}/vessel/**", lambda s: events.put(("sub", s)))
             session.liveliness().declare_subscriber(
                 f"{prefix}/vessel/*/alive", lambda s: events.put(("live", s)), history=True)
-            ask(session)
-            # Learnt after the first query: later transport openings are reconnections.
-            session.info.declare_transport_events_listener(
-                lambda e: events.put(("transport", e)), history=False)
+            # Queriers, not session.get: their matching listeners say when a GCS's
+            # queryables become reachable, which (unlike the transport opening) is when a
+            # query can be answered after a reconnection.
+            for kind in KINDS:
+                querier = session.declare_querier(
+                    f"{prefix}/vessel/*/{kind}", target=zenoh.QueryTarget.ALL,
+                    consolidation=zenoh.ConsolidationMode.NONE, timeout=max(0.1, args.wait))
+                queriers[kind] = querier
+                matching[kind] = querier.matching_status
+                querier.declare_matching_listener(
+                    lambda st, kind=kind: events.put(("matching", (kind, st.matching))))
+            ask(KINDS)
+            ask_presence(session)
             start = time.monotonic()
             deadline = None if args.duration is None else start + args.duration
             next_draw = start + args.refresh

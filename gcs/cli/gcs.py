@@ -26,7 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", action="append", default=[], metavar="SYSID:FILE",
                         help="assign a mission file to a vessel when it appears, and start it")
     parser.add_argument("--lost-after", type=float, metavar="S", help="declare a silent vessel lost after S s")
-    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (wall clock)")
+    parser.add_argument("--time-scale", type=float, default=1.0, metavar="X",
+                        help="run the GCS clock X times faster than the wall clock (for simulators run with "
+                             "--speed X; timeouts, cycles and the lost-vessel silence are in scaled seconds)")
     parser.add_argument("--summary-out", metavar="FILE", help="write a JSON summary at exit")
     parser.add_argument("-v", "--verbose", action="store_true")
 
@@ -78,9 +81,7 @@ def build_config(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     import asyncio
-    import json
     import logging
-    import signal
     import sys
 
     from gcs.errors import GcsError
@@ -92,15 +93,19 @@ def run(args: argparse.Namespace) -> int:
     except GcsError as exc:
         print(f"oceano gcs: {exc}", file=sys.stderr)
         return 2
-    return asyncio.run(_main(cfg, args.duration, args.summary_out))
+    if not args.time_scale > 0:
+        print(f"oceano gcs: --time-scale {args.time_scale}: must be positive", file=sys.stderr)
+        return 2
+    return asyncio.run(_main(cfg, args.duration, args.summary_out, args.time_scale))
 
 
-async def _main(cfg, duration: float | None, summary_out: str | None) -> int:
+async def _main(cfg, duration: float | None, summary_out: str | None, time_scale: float = 1.0) -> int:
     import asyncio
     import contextlib
     import json
     import signal
     import sys
+    import time
 
     from gcs.errors import GcsError
     from gcs.service import GcsService
@@ -120,7 +125,8 @@ async def _main(cfg, duration: float | None, summary_out: str | None) -> int:
                                     connect=cfg.zenoh.connect, overrides=cfg.zenoh.overrides))
     try:
         with bus_cm as bus:
-            service = GcsService(cfg, bus=bus)
+            t0 = time.monotonic()
+            service = GcsService(cfg, bus=bus, clock=lambda: t0 + (time.monotonic() - t0) * time_scale)
             await service.run(stop)
     except GcsError as exc:
         print(f"oceano gcs: {exc}", file=sys.stderr)

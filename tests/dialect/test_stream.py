@@ -58,7 +58,7 @@ def test_false_start_marker_with_long_length_hides_nothing_in_a_datagram() -> No
     p = FrameParser(datagram=True)
     events = p.feed(fake + frames[0] + frames[1])
     assert _good(events) == frames
-    assert p.stats.truncated >= 1 and p.pending == 0 and _accounted(p)
+    assert p.stats.truncated + p.stats.decode >= 1 and p.pending == 0 and _accounted(p)
 
 
 def test_bit_errors_are_crc_failures_and_the_next_frame_is_kept() -> None:
@@ -81,6 +81,17 @@ def test_bit_errors_are_crc_failures_and_the_next_frame_is_kept() -> None:
     assert len(bad) >= len(corrupted)
     assert p.stats.crc + p.stats.bad_flags + p.stats.unknown_id + p.stats.truncated >= len(corrupted)
     assert _accounted(p)
+
+
+def test_false_marker_with_a_plausible_length_waits_then_hides_nothing() -> None:
+    frames = _frames(2)
+    fake = bytes([0xFD, 20, 0, 0, 0, 1, 1, 0xF0, 0xD2, 0x00])  # a plausible OCEANO_SAMPLE header
+    p = FrameParser(datagram=True)
+    events = p.feed(fake + frames[0][:5])
+    assert p.pending == 0 and p.stats.truncated >= 1
+    p2 = FrameParser(datagram=True)
+    events = p2.feed(fake + frames[0] + frames[1])
+    assert frames[1] in _good(events) and _accounted(p2)
 
 
 def test_unknown_message_id_is_reported() -> None:

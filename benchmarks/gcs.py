@@ -1,0 +1,138 @@
+"""GCS under synthetic fleet load: frame arrival to Zenoh publication latency, CPU, loss.
+
+    python benchmarks/gcs.py [--vessels 1000] [--rate 5] [--batch 5] [--seconds 20]
+
+Starts ``oceano gcs`` as its own process (embedded Zenoh router, no tlog), sends every
+vessel's OCEANO_SAMPLE_BATCH frames over UDP on loopback from this process, and subscribes to
+the fused states over Zenoh. Each batch's last sample carries its send time (ms since the start
+of the run) as its timestamp, so the latency of a batch is the Zenoh arrival time of the state
+fused from that sample minus its send time: UDP, parsing, fusion and the Zenoh hop together.
+One link carries at most 254 system ids, so the load is at most 254 vessels per GCS link.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+# This file's name would hide the gcs package when run as a script.
+sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+
+import socket
+import subprocess
+import threading
+import time
+
+import numpy as np
+import zenoh
+
+from dialect.messages import SampleBatch, Valid, VesselSample
+from dialect.stream import Encoder
+from gcs.bus import BusConfig
+
+
+EPOCH_S = 10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
+
+
+def _free(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _cpu_s(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as f:
+        parts = f.read().rsplit(")", 1)[1].split()
+    return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _batch(sysid: int, end_ms: int, batch: int, period_ms: int, rng) -> SampleBatch:
+    samples = []
+    for k in range(batch):
+        t = end_ms - (batch - 1 - k) * period_ms
+        x = 10.0 * sysid + 0.4 * t / 1000
+        samples.append(VesselSample(t, x + rng.normal(0, 0.5), 5.0 + rng.normal(0, 0.5), 2.0, 0.0, 0.0, 0.0,
+                                    0.0, 0.0, Valid.ALL))
+    return SampleBatch(tuple(samples))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--vessels", type=int, default=250, help="at most 254: one MAVLink network's system ids")
+    ap.add_argument("--rate", type=float, default=5.0, help="samples per second per vessel")
+    ap.add_argument("--batch", type=int, default=5)
+    ap.add_argument("--seconds", type=float, default=20.0)
+    args = ap.parse_args()
+    udp, zport = _free(socket.SOCK_DGRAM), _free(socket.SOCK_STREAM)
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", "--link", f"udpin:127.0.0.1:{udp}",
+                            "--zenoh-listen", f"tcp/127.0.0.1:{zport}", "--fleet", "bench", "--lost-after", "30"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.5)
+    latencies: list[float] = []
+    received = [0]
+    t0 = time.time()
+    lock = threading.Lock()
+    period_ms = int(1000 / args.rate)
+    batch_period = args.batch / args.rate
+    ends: set = set()
+
+    def on_state(sample) -> None:
+        p = json.loads(sample.payload.to_bytes())
+        now = time.time()
+        with lock:
+            received[0] += 1
+            key = (p["sysid"], round(p["t_s"] * 1000))
+            if key in ends:
+                latencies.append(now - (t0 + p["t_s"] - EPOCH_S))
+
+    conf = BusConfig.client((f"tcp/127.0.0.1:{zport}",), fleet="bench").to_zenoh()
+    rng = np.random.default_rng(0)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
+    if not 1 <= args.vessels <= 254:
+        raise SystemExit("--vessels: 1 to 254 (system ids of one MAVLink link)")
+    encs = {i: Encoder(i + 1, 1) for i in range(args.vessels)}
+    sent_samples = 0
+    cpu0 = _cpu_s(gcs.pid)
+    try:
+        with zenoh.open(conf) as session:
+            sub = session.declare_subscriber("oceano/bench/vessel/*/state", on_state)
+            time.sleep(0.5)
+            cycles = int(args.seconds / batch_period)
+            start = time.monotonic()
+            for c in range(cycles):
+                for i in range(args.vessels):
+                    # Spread the vessels over the cycle, as a link plan's slots would.
+                    due = start + c * batch_period + i * batch_period / args.vessels
+                    delay = due - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    end_ms = int((time.time() - t0 + EPOCH_S) * 1000)
+                    sysid = i + 1
+                    with lock:
+                        ends.add((sysid, end_ms))
+                    sock.sendto(encs[i].encode(_batch(sysid, end_ms, args.batch, period_ms, rng)), ("127.0.0.1", udp))
+                    sent_samples += args.batch
+            time.sleep(2.0)
+            sub.undeclare()
+    finally:
+        cpu = _cpu_s(gcs.pid) - cpu0
+        gcs.terminate()
+        gcs.wait(10)
+        sock.close()
+    lat = np.array(latencies) * 1000
+    print(f"load: {args.vessels} vessels x {args.rate:g} Hz in batches of {args.batch} over UDP for {args.seconds:g} s "
+          "(one datagram per vessel per batch, slots spread over the cycle)")
+    print(f"samples sent {sent_samples}, states received over Zenoh {received[0]}, "
+          f"lost {max(0, sent_samples - received[0])} ({max(0, sent_samples - received[0]) / sent_samples:.2%})")
+    if lat.size:
+        print(f"arrival -> Zenoh publication latency: p50 {np.percentile(lat, 50):.2f} ms, "
+              f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})")
+    print(f"GCS CPU: {cpu:.1f} s over {args.seconds + 2.5:.1f} s = {cpu / (args.seconds + 2.5):.0%} of one core")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,131 @@
+"""``oceano sim``: a fleet of SITL boats speaking MAVLink to a ground station.
+
+Each boat is a :class:`simulator.vehicle.VehicleCore` (HEARTBEAT as an ArduPilot Rover boat,
+standard telemetry and mission protocol, the oceano dialect) on the simulator's physics,
+paced to the wall clock by ``--speed``. ``--gcs udpout:HOST:PORT`` sends to a GCS that
+listens (every boat from its own source port); ``--gcs udpin:HOST:PORT`` makes boat ``k``
+listen on ``PORT + k``; ``--gcs serial:DEVICE:BAUD`` puts all boats on one serial port.
+``--duration`` counts simulated seconds. At exit ``--plot DIR`` draws each boat's track,
+speed and heading into ``DIR/boat<sysid>/`` and ``--truth-out FILE`` writes each boat's true
+track (``.npz``, or JSON lines for ``.jsonl``; see :meth:`simulator.vehicle_io.SimFleet.truth_arrays`).
+
+All times are simulated seconds (the boat's 1 Hz heartbeat, sample rates, airtime at
+``--baud``, the link plan's cycle and slot, ``--gcs-timeout``), which suits a GCS that runs
+on the same scaled clock (``oceano gcs --time-scale X``). A stock ground station beats and
+times out in wall seconds: at ``--speed X`` give it ``--gcs-timeout 5X``. The one exception
+is the mission item re-request timeout, kept at 1.5 wall seconds for such clients.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+COMMAND = "sim"
+HELP = "run N simulated boats (SITL) that talk MAVLink to a ground station"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--boats", type=int, default=1, metavar="N", help="number of boats (default 1)")
+    parser.add_argument("--gcs", required=True, metavar="URL",
+                        help="udpout:HOST:PORT (GCS listens), udpin:HOST:PORT (boats listen on PORT+k) "
+                             "or serial:DEVICE:BAUD")
+    parser.add_argument("--speed", type=float, default=1.0, metavar="X",
+                        help="simulated seconds per wall second (default 1 = real time)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    parser.add_argument("--mission", default=None, metavar="FILE",
+                        help="mission file (TOML/GeoJSON): the boats start it on their own, armed in AUTO")
+    parser.add_argument("--origin", default=None, metavar="LAT,LON",
+                        help="local-frame origin (default: the mission's, or the bundled Limfjord mission's)")
+    parser.add_argument("--sysid-base", type=int, default=1, metavar="ID",
+                        help="system id of the first boat (default 1)")
+    parser.add_argument("--plot", default=None, metavar="DIR", help="draw tracking plots at exit")
+    parser.add_argument("--truth-out", default=None, metavar="FILE",
+                        help="write the true tracks at exit (.npz, or .jsonl for JSON lines)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="stop after S simulated seconds (default: run until interrupted)")
+    parser.add_argument("--standard-only", action="store_true",
+                        help="no oceano messages: a stock ArduPilot boat with typical stream rates")
+    parser.add_argument("--gcs-timeout", type=float, default=5.0, metavar="S",
+                        help="GCS heartbeat failsafe timeout, simulated seconds (default 5)")
+    parser.add_argument("--baud", type=float, default=9600.0,
+                        help="radio baud rate for the boats' airtime pacing (default 9600)")
+
+
+def _origin(text: str):
+    from planner import GeoOrigin
+
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--origin {text!r}: expected LAT,LON in degrees, e.g. 57.0525,9.9270") from None
+    return GeoOrigin(lat, lon)
+
+
+def run(args: argparse.Namespace) -> int:
+    import asyncio
+    import json
+    import signal
+    import sys
+
+    from gcs.errors import GcsError
+    from planner import PlannerError, bundled_mission_path, load_mission
+    from simulator.clock import PacedClock
+    from simulator.errors import SimulatorError
+    from simulator.guidance import GuidanceParams
+    from simulator.vehicle import VehicleConfig
+    from simulator.vehicle_io import SimFleet, serve
+
+    try:
+        mission = load_mission(args.mission) if args.mission else None
+        if args.origin:
+            origin = _origin(args.origin)
+        else:
+            origin = (mission or load_mission(bundled_mission_path())).origin
+        if not args.speed > 0:
+            raise ValueError(f"--speed {args.speed!r}: must be > 0")
+        gcs_timeout = args.gcs_timeout
+        if not gcs_timeout > 0:
+            raise ValueError(f"--gcs-timeout {args.gcs_timeout!r}: must be > 0")
+        # Clients time out in wall seconds; the boat's mission re-requests are simulated
+        # seconds, so they are stretched by the speed factor to stay at 1.5 wall seconds.
+        config = VehicleConfig(baud=args.baud, standard_only=args.standard_only,
+                               mission_item_timeout_s=1.5 * max(1.0, args.speed))
+        sim = SimFleet(args.boats, origin, mission=mission, sysid_base=args.sysid_base, seed=args.seed,
+                       config=config, guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
+                       datagram=not args.gcs.startswith("serial"))
+    except (PlannerError, SimulatorError, ValueError) as exc:
+        print(f"oceano sim: {exc}", file=sys.stderr)
+        return 2
+
+    async def main() -> None:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                loop.add_signal_handler(sig, stop.set)
+            except (NotImplementedError, RuntimeError, ValueError):
+                pass  # not the main thread, or no signals here: stop by --duration
+
+        def ready(links) -> None:
+            for core, (url, addr) in zip(sim.cores, links):
+                print(f"oceano sim: boat {core.sysid} on {url} ({addr})", file=sys.stderr, flush=True)
+
+        await serve(sim, args.gcs, PacedClock(args.speed, start_t_s=sim.t_s), stop,
+                    duration_s=args.duration, on_ready=ready)
+
+    try:
+        asyncio.run(main())
+    except (GcsError, SimulatorError, OSError) as exc:
+        print(f"oceano sim: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        pass
+    if args.truth_out:
+        sim.write_truth(args.truth_out)
+    if args.plot:
+        sim.plot(args.plot)
+    summary = {"t_s": round(sim.t_s, 3),
+               "boats": [{"sysid": c.sysid, **c.stats, "mission_complete": c.mission_complete}
+                         for c in sim.cores]}
+    print(json.dumps(summary))
+    return 0

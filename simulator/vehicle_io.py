@@ -1,0 +1,266 @@
+"""The SITL fleet as MAVLink vehicles: N :class:`~simulator.vehicle.VehicleCore` on one Fleet.
+
+:class:`SimFleet` is still sans-IO: it owns one :class:`simulator.boat.Fleet` and one
+vehicle core per boat, steps the physics tick by tick up to a time it is given and hands
+each core its boat's sensor reading and navigation estimate, so a test can run it on a
+:class:`~simulator.clock.SimClock` and feed the cores bytes directly. :func:`serve` is the
+thin asyncio transport: it opens one link per boat with :func:`gcs.transport.open_link`
+(``udpout:HOST:PORT``: every boat its own socket and source port, all sending to the GCS;
+``udpin:HOST:PORT``: boat ``k`` listens on ``PORT + k``; ``serial:DEV:BAUD``: all boats
+share the port, as boats share a radio modem) and drives the fleet on a
+:class:`~simulator.clock.PacedClock`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from planner import GeoOrigin, Mission, plan_mission
+from simulator.boat import BoatLog, Fleet
+from simulator.clock import PacedClock
+from simulator.errors import SimulatorParameterError
+from simulator.guidance import GuidanceParams
+from simulator.sensors import SensorParams
+from simulator.vehicle import BoatState, VehicleConfig, VehicleCore
+
+
+class SimFleet:
+    """``n_boats`` simulated boats with their MAVLink vehicle cores.
+
+    Parameters
+    ----------
+    n_boats : int
+    origin : GeoOrigin
+        Origin of the physics frame, and every boat's origin until a GCS sends one.
+    mission : planner.Mission, optional
+        When given, every boat starts armed in AUTO on the planned mission (boat ``k``
+        ``10·k`` m behind its start on the first leg's line). Without it the boats lie
+        disarmed in HOLD at ``(0, −10·k)`` m, heading east.
+    sysid_base : int
+        System id of boat 0; boat ``k`` is ``sysid_base + k``.
+    seed : int
+    config : VehicleConfig
+    guidance : GuidanceParams
+    sensors : SensorParams, optional
+    datagram : bool
+        Whether each ``receive`` holds whole frames (UDP) or a byte stream (serial).
+    x0 : ndarray, shape (n_boats, 5), optional
+        Initial true states ``[x_m, y_m, v_mps, θ_rad, ω_radps]`` (physics frame), instead
+        of the placements above.
+    """
+
+    def __init__(self, n_boats: int, origin: GeoOrigin, *, mission: Mission | None = None,
+                 sysid_base: int = 1, seed: int = 0, config: VehicleConfig | None = None,
+                 guidance: GuidanceParams | None = None, sensors: SensorParams | None = None,
+                 datagram: bool = True, x0: np.ndarray | None = None) -> None:
+        if n_boats < 1:
+            raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
+        if not (1 <= sysid_base and sysid_base + n_boats - 1 <= 254):
+            raise SimulatorParameterError(
+                f"sysid_base = {sysid_base!r} with {n_boats} boats: system ids must stay in 1..254")
+        cfg = VehicleConfig() if config is None else config
+        self.path = None
+        start, x0 = x0, np.zeros((n_boats, 5))
+        if mission is not None:
+            cfg = replace(cfg, limits=mission.limits, spacing_m=mission.spacing_m)
+            self.path = plan_mission(mission)
+            px, py, th = self.path.x_m[0], self.path.y_m[0], self.path.heading_rad[0]
+            k = np.arange(n_boats)
+            x0[:, 0] = px - 10.0 * k * np.cos(th)
+            x0[:, 1] = py - 10.0 * k * np.sin(th)
+            x0[:, 3] = th
+        else:
+            x0[:, 1] = -10.0 * np.arange(n_boats)
+        if start is not None:
+            x0 = np.array(start, dtype=float, ndmin=2)
+        self.fleet = Fleet(n_boats, x0=x0, sensors=sensors, guidance=guidance, seed=seed)
+        self.origin = origin
+        self.cores: list[VehicleCore] = []
+        for i in range(n_boats):
+            core = VehicleCore(sysid_base + i, self.fleet.followers[i], origin, cfg,
+                               boot_s=self.fleet.t_s, datagram=datagram)
+            self.fleet.followers[i] = core.guidance  # the fleet's loop now runs through the vehicle
+            core.state = self._state(i)
+            self.cores.append(core)
+        if mission is not None:
+            from planner import to_geodetic
+
+            wps = np.asarray(mission.waypoints_xy_m, float)
+            lat, lon = to_geodetic(wps[:, 0], wps[:, 1], origin)
+            for core in self.cores:
+                core.home = core._latlon(core.state.x_m, core.state.y_m)
+                core.load_mission_waypoints(lat, lon)
+                core.set_armed(True)
+                core.follow_planned(self.path, list(range(1, len(wps) + 1)), wps)
+
+    @property
+    def t_s(self) -> float:
+        """Time of the physics (s): the start of the next control tick."""
+        return self.fleet.t_s
+
+    def _state(self, i: int) -> BoatState:
+        nav = self.fleet.nav
+        return BoatState(self.fleet.t_s, float(nav.position[i, 0]), float(nav.position[i, 1]),
+                         float(nav.velocity[i, 0]), float(nav.velocity[i, 1]), float(nav.theta[i]),
+                         float(nav.omega[i]))
+
+    def step(self) -> None:
+        """One control tick of the physics; every core observes its boat."""
+        readings = self.fleet.step()
+        for i, core in enumerate(self.cores):
+            core.observe(readings.reading(i), self._state(i))
+
+    def advance_to(self, t_s: float) -> None:
+        """Step the physics until its time reaches ``t_s``."""
+        while self.fleet.t_s < t_s - 1e-9:
+            self.step()
+
+    def truth(self, i: int) -> BoatLog:
+        """Truth log of boat ``i`` (physics frame)."""
+        if self.fleet.log is None:
+            raise SimulatorParameterError("the fleet keeps no truth log (log=False)")
+        return self.fleet.log.boat(i)
+
+    def truth_arrays(self) -> dict[str, np.ndarray]:
+        """Each boat's true track in the local frame of the origin it ended with.
+
+        Keys: ``sysids`` (K,), and per boat ``t_s_<sysid>``, ``x_m_<sysid>``, ``y_m_<sysid>``,
+        ``heading_rad_<sysid>``, ``speed_mps_<sysid>`` (T,), ``origin_<sysid>`` (3,) =
+        latitude, longitude (deg), altitude (m). ``t_s`` is simulated time since boot.
+        """
+        out: dict[str, np.ndarray] = {"sysids": np.array([c.sysid for c in self.cores])}
+        for i, core in enumerate(self.cores):
+            log = self.truth(i)
+            s = core.sysid
+            out[f"t_s_{s}"] = log.t_s - core.boot_s
+            out[f"x_m_{s}"] = log.x_m - core._offset[0]
+            out[f"y_m_{s}"] = log.y_m - core._offset[1]
+            out[f"heading_rad_{s}"] = log.heading_rad
+            out[f"speed_mps_{s}"] = log.speed_mps
+            out[f"origin_{s}"] = np.array([core.origin.lat_deg, core.origin.lon_deg, core.origin.alt_m])
+        return out
+
+    def write_truth(self, path: str | Path) -> Path:
+        """Write :meth:`truth_arrays` as ``.npz``, or as JSON lines (one boat a line) for ``.jsonl``."""
+        p = Path(path)
+        arrays = self.truth_arrays()
+        if p.suffix.lower() in (".jsonl", ".json"):
+            with p.open("w", encoding="utf-8") as fh:
+                for s in arrays["sysids"]:
+                    row = {"sysid": int(s)}
+                    for name in ("t_s", "x_m", "y_m", "heading_rad", "speed_mps", "origin"):
+                        row[name] = [round(float(v), 4) for v in arrays[f"{name}_{s}"]]
+                    fh.write(json.dumps(row) + "\n")
+        else:
+            np.savez_compressed(p, **arrays)
+            if p.suffix != ".npz":
+                p = p.with_name(p.name + ".npz")
+        return p
+
+    def plot(self, out_dir: str | Path) -> list[Path]:
+        """:func:`simulator.plots.plot_tracking` for each boat into ``out_dir/boat<sysid>``."""
+        from simulator.plots import plot_tracking
+
+        files = []
+        for i, core in enumerate(self.cores):
+            ref = core.reference_xy
+            path = {"x_m": ref[:, 0], "y_m": ref[:, 1]}
+            files += plot_tracking(self.truth(i), path, Path(out_dir) / f"boat{core.sysid}")
+        return files
+
+
+def _link_urls(gcs_url: str, n: int) -> list[str]:
+    from gcs.urls import parse_url
+
+    u = parse_url(gcs_url)
+    if u.scheme == "udpin":
+        return [f"udpin:{u.host}:{u.port + k if u.port else 0}" for k in range(n)]
+    if u.scheme == "udpout":
+        return [f"udpout:{u.host}:{u.port}"] * n
+    return [str(u)]
+
+
+async def serve(sim: SimFleet, gcs_url: str, clock: PacedClock, stop: asyncio.Event, *,
+                duration_s: float | None = None,
+                on_ready: Callable[[list[tuple[str, object]]], None] | None = None,
+                max_wait_wall_s: float = 0.01) -> None:
+    """Run ``sim`` against a GCS until ``stop`` is set (or ``duration_s`` of simulated time).
+
+    Parameters
+    ----------
+    sim : SimFleet
+    gcs_url : str
+        ``udpout:HOST:PORT``, ``udpin:HOST:PORT`` or ``serial:DEVICE:BAUD``.
+    clock : PacedClock
+        Simulated time; the physics is stepped to it.
+    stop : asyncio.Event
+    duration_s : float, optional
+        Stop when the clock reaches ``sim.t_s + duration_s`` at the start.
+    on_ready : callable, optional
+        Called with ``[(url, local address), ...]`` once the links are open.
+    max_wait_wall_s : float
+        Longest wall-clock pause between two turns of the loop.
+
+    Raises
+    ------
+    gcs.transport.TransportError, gcs.urls.LinkUrlError
+        When a link cannot be opened.
+    """
+    from gcs.transport import SerialLink, open_link
+
+    urls = _link_urls(gcs_url, len(sim.cores))
+    links = []
+    try:
+        if len(urls) == 1 and len(sim.cores) > 1:
+            def on_shared(data: bytes, addr: object) -> None:
+                now = clock.now()
+                for core in sim.cores:
+                    core.receive(data, now)
+
+            link = await open_link(urls[0], on_shared)
+            links = [link] * len(sim.cores)
+        else:
+            for core, url in zip(sim.cores, urls):
+                def on_data(data: bytes, addr: object, core: VehicleCore = core) -> None:
+                    core.receive(data, clock.now())
+
+                links.append(await open_link(url, on_data))
+        if on_ready is not None:
+            ready = []
+            for url, link in zip(urls * len(sim.cores) if len(urls) == 1 else urls, links):
+                ready.append((url, link.url.device if isinstance(link, SerialLink) else link.local_address))
+            on_ready(ready)
+        t_end = None if duration_s is None else clock.now() + duration_s
+        # Frames may leave this much (wall time) before they are due: the loop cannot wake
+        # more precisely than the event loop's timers, and a sped-up clock must still fill
+        # the channel. Kept small, since an early frame may start before its slot.
+        horizon_wall_s = 0.001
+        while not stop.is_set():
+            now = clock.now()
+            if t_end is not None and now >= t_end:
+                break
+            sim.advance_to(now)
+            wake = sim.t_s
+            for core, link in zip(sim.cores, links):
+                if getattr(link, "url", None) is not None and link.url.scheme == "udpin" and link.last_peer is None:
+                    continue  # nobody to talk to yet: keep the frames queued
+                for frame in core.poll(now, horizon_s=horizon_wall_s * clock.speed):
+                    link.send(frame)
+                wake = min(wake, core.next_wakeup_s(now))
+            delay = min(max(clock.wall_delay_s(wake), 0.0005), max_wait_wall_s)
+            try:
+                await asyncio.wait_for(stop.wait(), delay)
+            except (asyncio.TimeoutError, TimeoutError):
+                pass
+    finally:
+        for link in dict.fromkeys(links):
+            link.close()
+
+
+__all__ = ["SimFleet", "serve"]
