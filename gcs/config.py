@@ -4,6 +4,7 @@ Example ``gcs.toml``::
 
     fleet = "limfjord"
     tlog = "gcs.tlog"                      # every received frame, before processing
+    state_db = "gcs.db"                    # missions and uplink progress survive a restart
 
     [origin]                               # the mission origin of the fleet's local ENU frame
     lat_deg = 57.0525
@@ -100,11 +101,12 @@ class GcsConfig:
     window_points: int = 20
     missions: tuple[MissionConfig, ...] = ()
     states_out: str | None = None  # JSON lines of every published state (for replay checks)
+    state_db: str | None = None  # SQLite file of what must survive a restart (gcs.store)
     source: str = "<defaults>"
 
 
 _TOP_KEYS = {"fleet", "tlog", "origin", "link", "zenoh", "mavlink_out", "radio", "registry", "planner", "mission",
-             "states_out"}
+             "states_out", "state_db"}
 
 
 def _get(table: dict, key: str, kinds: type | tuple[type, ...], where: str, default: Any = None,
@@ -146,6 +148,8 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         kw["tlog"] = str(_resolve(base, _get(doc, "tlog", str, w)))
     if "states_out" in doc:
         kw["states_out"] = str(_resolve(base, _get(doc, "states_out", str, w)))
+    if "state_db" in doc:
+        kw["state_db"] = str(_resolve(base, _get(doc, "state_db", str, w)))
     if "origin" in doc:
         o = _get(doc, "origin", dict, w, allowed="a table")
         ow = f"{w}: origin"

@@ -93,6 +93,7 @@ class CoreConfig:
     timing: UplinkTiming = UplinkTiming()
     link_stats_period_s: float = 1.0
     release_slot_after_s: float = 30.0
+    join_distance_m: float = 5.0
 
 
 @dataclass
@@ -144,6 +145,7 @@ class GcsCore:
         self._next_cycle_s: float | None = None
         self._rr = 0  # round-robin start of the uplink
         self._pending: dict[int, list[dm.VesselSample]] = {}
+        self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
         self.stats = {"frames": 0, "bad_frames": 0, "samples": 0, "decode_errors": 0, "uplink_bytes": 0,
                       "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0}
 
@@ -221,7 +223,10 @@ class GcsCore:
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 ack = dm.PathAck.from_mavlink(msg)
                 if v.path is not None:
+                    before = (v.path.held_end, v.path.current_index)
                     v.path.on_ack(ack, now_s)
+                    if (v.path.held_end, v.path.current_index) != before:
+                        self.dirty.add(v.sysid)
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK:
                 ack = dm.UplinkAck.from_mavlink(msg)
                 for item in v.setup:
@@ -266,6 +271,7 @@ class GcsCore:
     def _registry_event(self, ev, now_s: float) -> list[Action]:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.sysid, Vessel(ev.sysid))
+            self.dirty.add(ev.sysid)
             if v.commands is None:
                 v.commands = CommandUplink(ev.sysid, timing=self.config.timing)
             self._queue_origin(v)
@@ -404,6 +410,9 @@ class GcsCore:
                 item.sent_at = now_s
                 item.retries += 1
                 return data, []
+        if self.plan is not None and v.plan_id_acked != self.plan.plan_id:
+            # Until the vessel keeps to its slot the channel is contended: only the setup goes.
+            return None, []
         if v.commands is not None:
             msg, events = v.commands.next_frame(now_s, cycle, 0.05)
             if msg is not None:
@@ -477,7 +486,7 @@ class GcsCore:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
         v = self._vessel(sysid)
         try:
-            path = plan_path(np.asarray(waypoints_xy_m, float), limits or self.config.limits,
+            path = plan_path(self._join(v, np.asarray(waypoints_xy_m, float)), limits or self.config.limits,
                              spacing_m=spacing_m or self.config.spacing_m, closed=closed)
         except PlannerError as exc:
             raise CommandError(f"vessel {sysid}: mission cannot be flown: {exc}") from exc
@@ -502,12 +511,25 @@ class GcsCore:
 
         lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
         x, y = to_local(lat, lon, self.config.origin)
-        wps = np.column_stack((x, y)) + np.asarray(offset_m, float)
+        wps = self._join(v, np.column_stack((x, y)) + np.asarray(offset_m, float))
         try:
             path = plan_path(wps, mission.limits, spacing_m=self.config.spacing_m, closed=mission.closed)
         except PlannerError as exc:
             raise CommandError(f"vessel {sysid}: mission {mission_path} cannot be flown: {exc}") from exc
         return self._install(v, path)
+
+    def _join(self, v: Vessel, waypoints: np.ndarray) -> np.ndarray:
+        """Start the plan from where the vessel is, when it is away from the first waypoint.
+
+        A path that began elsewhere would make the boat cut in part-way along it; a transit leg
+        from its fused position keeps the whole mission flown as planned.
+        """
+        if v.fused is None or waypoints.ndim != 2 or len(waypoints) < 1:
+            return waypoints
+        here = np.array([float(v.fused.x_m), float(v.fused.y_m)])
+        if np.hypot(*(waypoints[0] - here)) <= self.config.join_distance_m:
+            return waypoints
+        return np.vstack((here, waypoints))
 
     def _install(self, v: Vessel, path) -> list[Action]:
         points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
@@ -515,6 +537,7 @@ class GcsCore:
         v.next_path_id = pid % 65535 + 1
         v.path = PathUplink(v.sysid, pid, points, window_points=self.config.window_points,
                             lookahead_points=self.config.lookahead_points, timing=self.config.timing)
+        self.dirty.add(v.sysid)
         lat, lon = self._geodetic_arrays(path.x_m, path.y_m)
         v.path_payload = {
             "schema": SCHEMA_PATH, "fleet": self.config.fleet, "sysid": v.sysid, "path_id": pid,
@@ -610,6 +633,47 @@ class GcsCore:
             out["path"] = {"path_id": v.path.path_id, "current_index": v.path.current_index, "total": v.path.total,
                            "held_end": v.path.held_end, "finished": v.path.finished}
         return out
+
+    # -------------------------------------------------------------- durability
+    def snapshot(self, sysids: Iterable[int]) -> list:
+        """Durable records of these vessels (see :mod:`gcs.store`)."""
+        from .store import PathRecord, VesselRecord
+
+        out = []
+        for sysid in sysids:
+            v = self.vessels.get(sysid)
+            if v is None:
+                continue
+            path = None
+            if v.path is not None and v.path_payload is not None:
+                path = PathRecord(v.path.path_id, v.path.points, v.path.held_first, v.path.held_end,
+                                  v.path.current_index, v.path_payload)
+            out.append(VesselRecord(sysid, v.kind, v.next_path_id,
+                                    self.state_payload(v) if v.fused is not None else None, path))
+        return out
+
+    def restore(self, records: Iterable) -> list[Action]:
+        """Take back what a previous run stored: missions resume where the vessels had got to."""
+        actions: list[Action] = []
+        for r in records:
+            v = self.vessels.setdefault(r.sysid, Vessel(r.sysid, kind=r.kind))
+            v.next_path_id = r.next_path_id
+            if v.commands is None:
+                v.commands = CommandUplink(r.sysid, timing=self.config.timing)
+            if r.path is not None:
+                v.path = PathUplink(r.sysid, r.path.path_id, r.path.points, window_points=self.config.window_points,
+                                    lookahead_points=self.config.lookahead_points, timing=self.config.timing,
+                                    start_index=r.path.held_first, held_end=r.path.held_end)
+                v.path.current_index = r.path.current_index
+                v.path.windows_acked = 1 if r.path.held_end > r.path.held_first else 0
+                v.path_payload = r.path.payload
+                actions.append(Publish("path", r.sysid, r.path.payload))
+            if r.estimate is not None:
+                actions.append(Publish("state", r.sysid, r.estimate | {"restored": True}))
+            actions.append(Notice("info", f"vessel {r.sysid}: restored"
+                                          + (f" path {r.path.path_id} at {r.path.current_index}/{len(r.path.points)}, "
+                                             f"{r.path.held_end} held" if r.path else ""), r.sysid))
+        return actions
 
     def latest(self) -> Iterable[Publish]:
         """The latest state and path of every vessel (for a restart or a late console)."""

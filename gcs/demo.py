@@ -51,6 +51,7 @@ class DemoConfig:
     late_console: bool = True  # one more console started late, asked once (latest state at once)
     zenoh_port: int = 7447
     mavlink_out: bool = True
+    mavlink_out_port: int | None = None  # where MAVLink out goes (udpout); None: a free port
     spacing_m: float = 2.0
     offsets_m: tuple[tuple[float, float], ...] = field(default=())
 
@@ -144,7 +145,8 @@ def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
                 p = json.loads(line)
             except json.JSONDecodeError:
                 continue
-            latest[p["sysid"]] = p
+            if p.get("schema") == "oceano.state/1":
+                latest[p["sysid"]] = p
     return latest, offset
 
 
@@ -154,7 +156,7 @@ def run_demo(cfg: DemoConfig, log=print) -> dict:
     for stale in ("states.jsonl", "gcs.tlog"):
         (cfg.out / stale).unlink(missing_ok=True)
     gcs_port, boats_port = free_udp_port(), free_udp_port()
-    mav_out_port = free_udp_port() if cfg.mavlink_out else None
+    mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
     gcs_toml = _write_gcs_config(cfg, gcs_port, mav_out_port)
     zenoh_ep = f"tcp/127.0.0.1:{cfg.zenoh_port}"
     procs = Processes(cfg.out)
@@ -216,7 +218,8 @@ def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
             p = json.loads(line)
         except json.JSONDecodeError:
             continue
-        rows.setdefault(p["sysid"], []).append(p)
+        if p.get("schema") == "oceano.state/1":
+            rows.setdefault(p["sysid"], []).append(p)
     out = {}
     for sysid, ps in rows.items():
         out[sysid] = {k: np.array([p[k] for p in ps], dtype=float) for k in ("t_s", "x_m", "y_m", "sigma_pos_m")}
@@ -277,20 +280,17 @@ def cross_track(x: np.ndarray, y: np.ndarray, px: np.ndarray, py: np.ndarray) ->
     return out
 
 
-def planned_path(cfg: DemoConfig, i: int):
-    """The path the GCS plans for boat i (same mission, offset and spacing)."""
-    from planner import load_mission, plan_path
-
-    from .core import CoreConfig
-
-    mission = load_mission(bundled_mission_path())
-    off = cfg.offsets_m[i] if i < len(cfg.offsets_m) else boat_offset(i)
-    from planner import to_geodetic, to_local
-
-    origin = CoreConfig().origin
-    lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
-    x, y = to_local(lat, lon, origin)
-    return plan_path(np.column_stack((x, y)) + np.asarray(off), mission.limits, spacing_m=cfg.spacing_m)
+def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """The last path the GCS planned for each vessel (``oceano.path/1`` lines of states.jsonl)."""
+    out: dict[int, dict[str, np.ndarray]] = {}
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines():
+        if '"oceano.path/1"' not in line:
+            continue
+        p = json.loads(line)
+        out[p["sysid"]] = {"x_m": np.array(p["x_m"]), "y_m": np.array(p["y_m"])}
+    return out
 
 
 def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
@@ -298,6 +298,7 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
     states = load_states(cfg.out / "states.jsonl") if (cfg.out / "states.jsonl").exists() else {}
     truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
     gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
+    paths = load_paths(cfg.out / "states.jsonl")
     for i in range(cfg.boats):
         sysid = i + 1
         b: dict = {"finished": bool(finished.get(sysid, False))}
@@ -314,11 +315,11 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
             if g is not None and len(g["t_s"]):
                 gx, gy = np.interp(g["t_s"], tr["t_s"], tr["x_m"]), np.interp(g["t_s"], tr["t_s"], tr["y_m"])
                 b["gnss_rmse_m"] = _rmse(np.hypot(g["x_m"] - gx, g["y_m"] - gy))
-            path = planned_path(cfg, i)
-            moving = tr["t_s"] >= tr["t_s"][0]
-            xte = cross_track(tr["x_m"][moving], tr["y_m"][moving], path.x_m, path.y_m)
-            b["cross_track_rms_m"] = _rmse(xte)
-            b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
+            path = paths.get(sysid)
+            if path is not None:
+                xte = cross_track(tr["x_m"], tr["y_m"], path["x_m"], path["y_m"])
+                b["cross_track_rms_m"] = _rmse(xte)
+                b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
         out["boats"][str(sysid)] = b
     for name in ("link.json", "gcs_summary.json"):
         p = cfg.out / name
@@ -357,10 +358,11 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
     gnss = load_raw_gnss(cfg.out / "gcs.tlog")
     files = []
     fig, ax = plt.subplots(figsize=(8, 7))
+    paths = load_paths(cfg.out / "states.jsonl")
     for i in range(cfg.boats):
         sysid = i + 1
-        path = planned_path(cfg, i)
-        ax.plot(path.x_m, path.y_m, "k--", lw=0.8, label="planned path" if i == 0 else None)
+        if sysid in paths:
+            ax.plot(paths[sysid]["x_m"], paths[sysid]["y_m"], "k--", lw=0.8, label="planned path" if i == 0 else None)
         if sysid in truth:
             ax.plot(truth[sysid]["x_m"], truth[sysid]["y_m"], lw=1.2, label=f"boat {sysid} truth")
         if sysid in states:

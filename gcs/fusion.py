@@ -16,8 +16,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from dialect.messages import VesselSample
-from estimator.config import EstimatorConfig
+from estimator.config import EstimatorConfig, ModelConfig
 from estimator.fleet import FleetFilter
+from estimator.measurement import REASONS
+
+_GATE = REASONS.index("gate") + 1
+_WATCHED = np.array([0, 3, 6])  # x, y, heading in the estimator's order
+
+
+def boat_envelope_config(a_max_mps2: float = 1.5, alpha_max_radps2: float = 0.6,
+                         drag_per_s: tuple[float, float, float] = (0.9, 0.9, 1.0)) -> EstimatorConfig:
+    """Estimator tuning for what a ~2 m survey boat can actually do, not what the planner asks.
+
+    The planner keeps turns gentle (0.1 rad/s^2), but a boat joining a path, holding station or
+    pushed by a gust turns and brakes much harder (the simulated Otter: 0.8 rad/s^2, 2.8 m/s^2).
+    A process noise tied to the planner's limits makes the chi-square gate reject the real
+    manoeuvre, and the filter locks itself out; this tuning covers the boat's envelope.
+    Drag rates are the simulated boat's beta/m and beta_omega/I.
+    """
+    kx, ky, kw = drag_per_s
+    psd = (2 * kx * (a_max_mps2 / 2) ** 2, 2 * ky * (a_max_mps2 / 2) ** 2, 2 * kw * (alpha_max_radps2 / 2) ** 2)
+    return EstimatorConfig(model=ModelConfig(drag_per_s=drag_per_s, jerk_psd=psd))
 
 # estimator component j comes from dialect measurement DIALECT_OF[j]
 DIALECT_OF = np.array([0, 2, 4, 1, 3, 5, 6, 7])
@@ -67,10 +86,14 @@ def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarra
 class Fusion:
     """One :class:`~estimator.fleet.FleetFilter` for the fleet, keyed by system id."""
 
-    def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 30.0) -> None:
-        self.filter = FleetFilter(config or EstimatorConfig())
+    def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 30.0,
+                 max_gated_in_a_row: int = 10) -> None:
+        self.filter = FleetFilter(config or boat_envelope_config())
         self.max_gap_s = max_gap_s
+        self.max_gated_in_a_row = max_gated_in_a_row
         self.restarts = 0
+        self.gate_restarts = 0
+        self._gated: dict[int, int] = {}
         self._slot: dict[int, int] = {}
         self.samples_fused = 0
         self.samples_late = 0
@@ -121,14 +144,24 @@ class Fusion:
             valid = np.stack([prepared[s][2][k] for s in ids])
             result = self.filter.step(idx, t, z, valid)
             self.samples_late += int(result.late.sum())
+            gated = np.any(result.reason[:, _WATCHED] == _GATE, axis=1)
             for j, sysid in enumerate(ids):
                 if not result.accepted[j]:
                     continue
                 self.samples_fused += 1
                 out.append(self.state(sysid, masked=int((~result.mask[j]).sum())))
+                # A gate that keeps rejecting position or heading means the estimate, not the
+                # sensor, is wrong (a manoeuvre beyond the model): start it again from the data.
+                self._gated[sysid] = self._gated.get(sysid, 0) + 1 if gated[j] else 0
+                if self._gated[sysid] >= self.max_gated_in_a_row:
+                    self._gated[sysid] = 0
+                    self.gate_restarts += 1
+                    self.reset(sysid)
         return out
 
     def state(self, sysid: int, masked: int = 0) -> FusedState:
+        if sysid not in self._slot:
+            raise KeyError(sysid)
         x, P, t = self.filter.state(self._slot[sysid])
         return FusedState(sysid, t, x[0], x[3], x[1], x[4], x[2], x[5], float(np.angle(np.exp(1j * x[6]))), x[7],
                           math.sqrt(max(P[0, 0], 0.0)), math.sqrt(max(P[3, 3], 0.0)), math.sqrt(max(P[6, 6], 0.0)),

@@ -63,6 +63,13 @@ class GcsService:
         self.links: dict[str, Link] = {}
         self._tlog = TlogWriter(config.tlog) if config.tlog else None
         self._states_out = open(config.states_out, "a", buffering=1) if config.states_out else None
+        self._store = None
+        if config.state_db:
+            from .store import Store
+
+            self._store = Store(config.state_db)
+        self._last_store = 0.0
+        self._last_estimates = 0.0
         self._mav_out_link: UdpLink | None = None
         self._mav_out = MavlinkOut()
         self._mav_out_peers: set[tuple[str, int]] = set()
@@ -75,6 +82,10 @@ class GcsService:
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
+        if self._store is not None:
+            records = self._store.load()
+            self._execute(self.core.restore(records))
+            self._assigned.update(r.sysid for r in records if r.path is not None)
         for i, lc in enumerate(self.config.links):
             name = f"link{i}"
             link = await open_link(lc.url, lambda data, addr, name=name: self._on_data(name, data, addr))
@@ -141,18 +152,18 @@ class GcsService:
             elif isinstance(a, Alive):
                 if self.bus is not None:
                     (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.sysid)
-                if a.alive:
-                    self._assign_configured(a.sysid)
             elif isinstance(a, Notice):
                 self.stats.notices += 1
                 getattr(log, a.level if a.level in ("info", "warning", "error") else "info")(a.text)
 
     def _publish(self, a: Publish) -> None:
         self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1
+        if a.what == "state" and a.sysid not in self._assigned:
+            self._assign_configured(a.sysid)  # once the vessel's position is known: plan from there
         if a.what == "state":
             a.payload["wall_s"] = round(self.wall(), 3)
-            if self._states_out is not None:
-                self._states_out.write(json.dumps(a.payload, separators=(",", ":")) + "\n")
+        if a.what in ("state", "path") and self._states_out is not None:
+            self._states_out.write(json.dumps(a.payload, separators=(",", ":")) + "\n")
         if self.bus is None:
             return
         try:
@@ -162,7 +173,8 @@ class GcsService:
             log.exception("publishing %s of vessel %d failed", a.what, a.sysid)
 
     def _assign_configured(self, sysid: int) -> None:
-        if sysid in self._assigned:
+        v = self.core.vessels.get(sysid)
+        if sysid in self._assigned or (v is not None and v.path is not None):
             return
         for m in self.config.missions:
             if m.sysid == sysid:
@@ -174,6 +186,7 @@ class GcsService:
                     log.error("configured mission for vessel %d: %s", sysid, exc)
                     return
                 self._execute(actions)
+        self._assigned.add(sysid)  # nothing configured for it: do not look again
 
     # ----------------------------------------------------------------- commands
     def command(self, request: dict) -> dict:
@@ -213,6 +226,7 @@ class GcsService:
                 now = self.clock()
                 self._execute(self.core.tick(now))
                 self._mavlink_out(now)
+                self._persist(now)
                 try:
                     await asyncio.wait_for(stop.wait(), TICK_S)
                 except asyncio.TimeoutError:
@@ -221,7 +235,22 @@ class GcsService:
             self.close()
         return self.stats
 
+    def _persist(self, now_s: float, force: bool = False) -> None:
+        """Write what changed (missions, progress) at once, estimates about once a second."""
+        if self._store is None:
+            return
+        if force or now_s - self._last_estimates >= 1.0:
+            self._last_estimates = now_s
+            self.core.dirty.update(s for s, v in self.core.vessels.items() if v.fused is not None)
+        if self.core.dirty:
+            dirty, self.core.dirty = self.core.dirty, set()
+            self._store.save(self.core.snapshot(sorted(dirty)))
+
     def close(self) -> None:
+        if self._store is not None:
+            self._persist(self.clock(), force=True)
+            self._store.close()
+            self._store = None
         for link in self.links.values():
             link.close()
         self.links.clear()

@@ -54,6 +54,8 @@ from simulator.errors import SimulatorParameterError, WindowError
 from simulator.guidance import GuidanceOutput, Mode, PathFollower
 from simulator.sensors import SensorReading
 
+BURST_GAP_S = 0.02  # a frame queued within this of the last one's end continues its burst
+
 #: Path id the boat uses for a standard mission it planned itself (never sent in PATH_ACK).
 MISSION_PATH_ID = 65535
 MSG_ORIGIN = mav.MAVLINK_MSG_ID_OCEANO_ORIGIN
@@ -127,6 +129,9 @@ class VehicleConfig:
         transmitter for ``n · bits_per_byte / baud`` s.
     bits_per_byte : int
         10 for 8N1.
+    free_jitter_s : float
+        Without a link plan, each frame waits a random time up to this (s) before it goes
+        (unscheduled ALOHA access), so that boats started together do not always collide.
     free_rate_hz, free_batch_len : float, int
         Sample rate and batch length before any link plan (a stand-alone boat).
     std_interval_s : float
@@ -165,8 +170,9 @@ class VehicleConfig:
     baud: float = 9600.0
     bits_per_byte: int = 10
     free_rate_hz: float = 5.0
-    free_batch_len: int = 5
-    std_interval_s: float = 1.0
+    free_batch_len: int = 10
+    free_jitter_s: float = 0.4
+    std_interval_s: float = 5.0
     heartbeat_interval_s: float = 1.0
     origin_interval_s: float = 10.0
     progress_interval_s: float = 1.0
@@ -393,6 +399,10 @@ class VehicleCore:
         self._acks: deque[_Out] = deque()
         self._telem: deque[_Out] = deque()
         self._busy_until = -math.inf
+        # Without a link plan the boats share the channel unscheduled (pure ALOHA): each frame
+        # waits a random time first, so boats stepped in lockstep do not collide every time.
+        self._aloha = np.random.default_rng([sysid, int(boot_s * 1000) & 0xFFFFFFFF])
+        self._free_at: float | None = None
         self.state = BoatState(self.boot_s)
         self.home: tuple[float, float] | None = None  # lat, lon (deg)
         # Link plan (times in simulated seconds) and its beacon.
@@ -603,6 +613,15 @@ class VehicleCore:
                 slot_end = window[1]
             else:
                 slot_end = math.inf
+                if self._free_at is None and start > self._busy_until + BURST_GAP_S:
+                    # The transmitter was idle: a new burst starts after a random wait; frames
+                    # already queued behind it follow back to back, as a radio sends its buffer.
+                    self._free_at = start + float(self._aloha.uniform(0.0, self.config.free_jitter_s))
+                elif self._free_at is None:
+                    self._free_at = start
+                if self._free_at > now_s + horizon_s + 1e-9:
+                    break
+                start = max(start, self._free_at)
             q = self._acks if self._acks else self._telem
             out = q[0]
             if not out.length:
@@ -625,6 +644,7 @@ class VehicleCore:
             self.stats["frames_out"] += 1
             self.stats["bytes_out"] += len(frame)
             self._busy_until = start + max(self.airtime_s(len(frame)), self.config.min_gap_s)
+            self._free_at = None
         return frames
 
     def next_wakeup_s(self, now_s: float) -> float:
@@ -632,6 +652,8 @@ class VehicleCore:
         t = now_s + 0.05
         if self._acks or self._telem:
             t = min(t, max(self._busy_until, now_s))
+            if self.plan is None and self._free_at is not None:
+                t = max(t, self._free_at)
             if self.plan is not None and self.slot_window(now_s) is None:
                 nxt = self.next_slot_start(now_s)
                 if nxt is not None:

@@ -23,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mavlink-out", metavar="URL", help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551")
     parser.add_argument("--tlog", metavar="FILE", help="write every received frame here")
     parser.add_argument("--states-out", metavar="FILE", help="append every published state as a JSON line")
+    parser.add_argument("--state-db", metavar="FILE",
+                        help="SQLite file of missions and uplink progress: a restart resumes from it")
     parser.add_argument("--mission", action="append", default=[], metavar="SYSID:FILE",
                         help="assign a mission file to a vessel when it appears, and start it")
     parser.add_argument("--lost-after", type=float, metavar="S", help="declare a silent vessel lost after S s")
@@ -63,7 +65,7 @@ def build_config(args: argparse.Namespace):
     if args.cfg:
         z = replace(z, overrides=tuple(args.cfg))
     cfg = replace(cfg, zenoh=z)
-    for name in ("mavlink_out", "tlog", "states_out"):
+    for name in ("mavlink_out", "tlog", "states_out", "state_db"):
         if getattr(args, name):
             cfg = replace(cfg, **{name: getattr(args, name)})
     if args.lost_after is not None:

@@ -17,6 +17,13 @@ def _boat_frames(sysid: int, samples, batch: int = 5) -> list[bytes]:
     return [enc.encode(b) for b in dm.split_batches(samples, batch)]
 
 
+def _setup(core: GcsCore, sysid: int, enc: Encoder, t: float) -> None:
+    """The vessel acknowledges the origin and the current link plan (as a SITL boat does)."""
+    core.receive("l", "b", enc.encode(dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0, dm.Result.ACCEPTED)), t)
+    core.receive("l", "b", enc.encode(dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, core.plan.plan_id,
+                                                   dm.Result.ACCEPTED)), t)
+
+
 def _decode(actions) -> list:
     out = []
     for a in actions:
@@ -71,6 +78,8 @@ def test_uplink_stays_within_the_gcs_slot() -> None:
     core = GcsCore(CoreConfig(cycle_s=1.0, window_points=20))
     for sysid in (1, 2, 3):
         core.receive("l", ("h", sysid), _boat_frames(sysid, realistic_samples(5))[0], 0.0)
+    for sysid in (1, 2, 3):
+        _setup(core, sysid, Encoder(sysid, 1), 0.0)
         core.command({"verb": "assign", "sysid": sysid, "waypoints": [[0, 0], [200, 0], [200, 100]]}, 0.0)
     budget = core.plan.uplink_bytes_per_cycle + 21  # plus the beacon
     for t in np.arange(0.0, 30.0, 1.0):
@@ -83,7 +92,7 @@ def test_windows_follow_progress_and_acks() -> None:
     core = GcsCore(CoreConfig(cycle_s=1.0, window_points=20, lookahead_points=30))
     enc = Encoder(1, 1)
     core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
-    core.receive("l", "b", enc.encode(dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0, dm.Result.ACCEPTED)), 0.0)
+    _setup(core, 1, enc, 0.0)
     core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [300, 0]]}, 0.0)
     windows = []
     held_end, t = 0, 0.0
@@ -106,7 +115,7 @@ def test_unacknowledged_window_is_retried_then_reported() -> None:
     core = GcsCore(CoreConfig(cycle_s=1.0))
     enc = Encoder(1, 1)
     core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
-    core.receive("l", "b", enc.encode(dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0, dm.Result.ACCEPTED)), 0.0)
+    _setup(core, 1, enc, 0.0)
     core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [100, 0]]}, 0.0)
     sent, notices = 0, []
     for t in np.arange(0.0, 40.0, 1.0):
@@ -139,3 +148,29 @@ def test_garbage_and_bad_frames_are_counted_and_lose_nothing() -> None:
     for k, data in enumerate([b"\x00\xfd\xfd", frames[0], bytes(corrupt), b"junk" + frames[2], frames[3]]):
         n += sum(isinstance(a, Publish) and a.what == "state" for a in core.receive("l", "b", data, float(k)))
     assert n == 15 and core.stats["bad_frames"] >= 1
+
+
+def test_snapshot_and_restore_resume_without_resending_acknowledged_points(tmp_path) -> None:
+    from gcs.store import Store
+
+    core = GcsCore(CoreConfig(cycle_s=1.0, window_points=20, lookahead_points=30))
+    enc = Encoder(1, 1)
+    core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
+    _setup(core, 1, enc, 0.0)
+    core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [300, 0]]}, 0.0)
+    w = next(dm.PathWindow.from_mavlink(f.message) for f in _decode(core.tick(1.0))
+             if f.message.msgname == "OCEANO_PATH_WINDOW")
+    core.receive("l", "b", enc.encode(dm.PathAck(w.path_id, 0, w.end_index, 7)), 1.2)
+    store = Store(tmp_path / "gcs.db")
+    store.save(core.snapshot(sorted(core.dirty)))
+    store.close()
+    # A new process: restore, the vessel speaks again, the next window starts after what it holds.
+    again = GcsCore(CoreConfig(cycle_s=1.0, window_points=20, lookahead_points=30))
+    store = Store(tmp_path / "gcs.db")
+    again.restore(store.load())
+    assert again.vessels[1].path.held_end == w.end_index and again.vessels[1].path.current_index == 7
+    again.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 10.0)
+    _setup(again, 1, enc, 10.0)
+    firsts = [dm.PathWindow.from_mavlink(f.message).first_index for t in (11.0, 12.0, 13.0)
+              for f in _decode(again.tick(t)) if f.message.msgname == "OCEANO_PATH_WINDOW"]
+    assert firsts and min(firsts) >= w.end_index

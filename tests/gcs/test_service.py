@@ -124,6 +124,7 @@ def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> N
     assert abs(gpi[-1].lat * 1e-7 - last["lat_deg"]) < 1e-4
     # Replaying the tlog gives the same fused states.
     live = [json.loads(line) for line in (tmp_path / "states.jsonl").read_text().splitlines()]
+    live = [p for p in live if p["schema"] == "oceano.state/1"]
     replayed = list(replay_states(tmp_path / "gcs.tlog", service.core.config))
     live = [p for p in live if p["sysid"] != 9]
     replayed = [p for p in replayed if p["sysid"] != 9]

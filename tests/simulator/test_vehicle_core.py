@@ -30,10 +30,16 @@ from simulator.vehicle_io import SimFleet
 ORIGIN = GeoOrigin(57.0525, 9.9270)
 
 
+STANDALONE = {"free_jitter_s": 0.0, "free_batch_len": 5, "std_interval_s": 1.0}
+
+
 class Bench:
     """One simulated boat and a GCS that talks to it in bytes, on a simulated clock."""
 
     def __init__(self, *, config: VehicleConfig | None = None, timeout_s: float = 5.0, seed: int = 1) -> None:
+        # One boat alone on its channel: no random access delay, the stand-alone stream rates
+        # these tests measure against (a fleet's defaults are sparser; see test_free_access).
+        config = config or VehicleConfig(**STANDALONE)
         self.sim = SimFleet(1, ORIGIN, config=config, guidance=GuidanceParams(gcs_timeout_s=timeout_s), seed=seed)
         self.core = self.sim.cores[0]
         self.gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER)
@@ -270,7 +276,7 @@ def test_link_plan_rate_and_batch_length_and_queue_for_the_next_slot():
 
 
 def test_link_plan_times_are_stretched_by_the_time_scale():
-    b = Bench(config=VehicleConfig(link_time_scale=10.0))  # the GCS plans in wall time at 10x
+    b = Bench(config=VehicleConfig(link_time_scale=10.0, **STANDALONE))  # the GCS plans in wall time at 10x
     b.heartbeat()
     b.send(LinkPlan(1, 8, 5.0, 5, cycle_s=1.0, slot_start_s=0.4, slot_len_s=0.15).to_mavlink())
     frames = b.run(40.0, dt_s=0.01, beacon_s=10.0)
@@ -389,7 +395,7 @@ def test_origin_report_until_the_gcs_sets_one_and_samples_follow_it():
 
 
 def test_standard_only_sends_no_oceano_messages():
-    b = Bench(config=VehicleConfig(standard_only=True))
+    b = Bench(config=VehicleConfig(standard_only=True, **STANDALONE))
     b.send(LinkPlan(1, 1, 5.0, 5, 1.0, 0.1, 0.2).to_mavlink())
     frames = b.run(5.0)
     ids = {f.msgid for _, f in frames}
@@ -424,3 +430,29 @@ def test_standard_mission_in_process_reaches_every_item():
     frames = b.run(b.t + 0.5)
     assert [m.type for _, m in _of(frames, "MISSION_ACK")] == [mav.MAV_MISSION_ACCEPTED]
     assert b.core.items == []
+
+
+def _overlapping_share(config: VehicleConfig) -> float:
+    """Share of boat 1's frames that overlap one of boat 2's on the air (3 boats, 30 s)."""
+    sim = SimFleet(3, ORIGIN, seed=2, config=config)
+    spans: dict[int, list[tuple[float, float]]] = {1: [], 2: [], 3: []}
+    t = 0.0
+    while t < 30.0:
+        t = round(t + 0.005, 9)
+        sim.advance_to(t)
+        for core in sim.cores:
+            start = max(t, spans[core.sysid][-1][1] if spans[core.sysid] else t)
+            for frame in core.poll(t):
+                end = start + len(frame) * 10 / config.baud
+                spans[core.sysid].append((start, end))
+                start = end
+    hits = sum(any(a0 < b1 and b0 < a1 for b0, b1 in spans[2]) for a0, a1 in spans[1])
+    return hits / max(1, len(spans[1]))
+
+
+def test_free_access_spreads_boats_started_together() -> None:
+    """Without a link plan, boats stepped in lockstep must not all transmit at the same instants."""
+    lockstep = _overlapping_share(VehicleConfig(**STANDALONE))
+    spread = _overlapping_share(VehicleConfig())
+    assert lockstep > 0.8  # the failure the random access delay exists for
+    assert spread < 0.6 * lockstep  # pure ALOHA at this load still collides; the link plan ends it

@@ -1,0 +1,118 @@
+"""The product end to end, as real processes on loopback: ``oceano demo``.
+
+GCS (embedded Zenoh router, tlog, MAVLink out), the radio relay at 5 % loss, three SITL boats,
+three console processes and a late one; a pymavlink client listens on MAVLink out. The run is
+sped up 10x on every clock (boats, GCS, radio baud), so the Limfjord mission takes about a
+minute of wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import threading
+from pathlib import Path
+
+import pytest
+
+from dialect._generated import oceano as mav
+from gcs.demo import DemoConfig, free_tcp_port, run_demo
+from gcs.replay import replay_states
+from gcs.service import core_config
+from gcs.config import GcsConfig
+
+pytestmark = pytest.mark.e2e
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.2)
+    seen: dict[int, list] = {}
+    stop = threading.Event()
+
+    def listen() -> None:  # a plain pymavlink client: the generated dialect, no mavutil
+        m = mav.MAVLink(None)
+        m.robust_parsing = True
+        while not stop.is_set():
+            try:
+                data = sock.recv(2048)
+            except OSError:
+                continue
+            for msg in m.parse_buffer(data) or []:
+                seen.setdefault(msg.get_srcSystem(), []).append(msg)
+
+    reader = threading.Thread(target=listen)
+    reader.start()
+    try:
+        cfg = DemoConfig(boats=3, loss=0.05, speed=10.0, duration_s=900.0, out=out, consoles=3,
+                         zenoh_port=free_tcp_port(), mavlink_out_port=sock.getsockname()[1])
+        summary = run_demo(cfg, log=lambda m: None)
+    finally:
+        stop.set()
+        reader.join()
+        sock.close()
+    return cfg, summary, seen
+
+
+def test_every_boat_finishes_and_fusion_beats_raw_gnss(demo) -> None:
+    cfg, summary, _ = demo
+    for sysid in ("1", "2", "3"):
+        b = summary["boats"][sysid]
+        assert b["finished"], (sysid, b)
+        assert b["fused_rmse_m"] < b["gnss_rmse_m"], (sysid, b)
+        assert b["fused_rmse_m"] < 0.5 and b["cross_track_rms_m"] < 1.5, (sysid, b)
+    link = summary["link"]
+    assert link["dropped_random"] > 0  # the 5 % loss was really there
+    assert link["throughput_bytes_per_s"] <= link["capacity_bytes_per_s"]
+
+
+def test_every_console_receives_every_boat_at_90_percent(demo) -> None:
+    _, summary, _ = demo
+    published = summary["published_states"]
+    assert set(published) == {"1", "2", "3"}
+    assert len(summary["consoles"]) == 3
+    for name, counts in summary["consoles"].items():
+        for sysid, n in published.items():
+            got = counts.get(f"oceano/demo/vessel/{sysid}/state", 0)
+            assert got >= 0.9 * n, (name, sysid, got, n)
+
+
+def test_a_late_console_gets_every_boats_latest_state_at_once(demo) -> None:
+    cfg, _, _ = demo
+    lines = [json.loads(line) for line in (cfg.out / "late_console.txt").read_text().splitlines()
+             if line.startswith("{")]
+    keys = {rec["key"] for rec in lines if rec.get("key", "").endswith("/state")}
+    assert keys == {f"oceano/demo/vessel/{s}/state" for s in (1, 2, 3)}
+
+
+def test_mavlink_out_shows_one_system_per_boat_at_the_fused_position(demo) -> None:
+    cfg, _, seen = demo
+    boats = {s for s, msgs in seen.items() if any(m.get_type() == "HEARTBEAT" and m.type == mav.MAV_TYPE_SURFACE_BOAT
+                                                   for m in msgs)}
+    assert boats == {1, 2, 3}
+    states = {}
+    for line in (cfg.out / "states.jsonl").read_text().splitlines():
+        p = json.loads(line)
+        if p["schema"] == "oceano.state/1":
+            states[p["sysid"]] = p
+    for s in (1, 2, 3):
+        gpi = [m for m in seen[s] if m.get_type() == "GLOBAL_POSITION_INT"][-1]
+        # MAVLink out runs at 2 Hz of GCS time: the last one is within a few metres of the last state.
+        d_lat_m = (gpi.lat * 1e-7 - states[s]["lat_deg"]) * 111_320
+        d_lon_m = (gpi.lon * 1e-7 - states[s]["lon_deg"]) * 111_320 * math.cos(math.radians(57.05))
+        assert math.hypot(d_lat_m, d_lon_m) < 10.0
+
+
+def test_replaying_the_tlog_reproduces_the_fused_states(demo) -> None:
+    cfg, _, _ = demo
+    live = [json.loads(line) for line in (cfg.out / "states.jsonl").read_text().splitlines()]
+    live = [p for p in live if p["schema"] == "oceano.state/1"]
+    replayed = list(replay_states(cfg.out / "gcs.tlog", core_config(GcsConfig(fleet="demo"))))
+    assert len(replayed) == len(live)
+    for a, b in zip(live, replayed):
+        assert (a["sysid"], a["t_s"]) == (b["sysid"], b["t_s"])
+        assert abs(a["x_m"] - b["x_m"]) <= 2e-3 and abs(a["y_m"] - b["y_m"]) <= 2e-3
