@@ -8,6 +8,9 @@ codec's adaptive widths and signing are all accounted for exactly.
 
 Encodings: ``standard`` (GLOBAL_POSITION_INT + ATTITUDE + SCALED_IMU), ``high_latency2``,
 ``oceano_sample`` (one OCEANO_SAMPLE per sample) and ``oceano_batch`` (OCEANO_SAMPLE_BATCH).
+Besides, :func:`standard_boat` prices a whole stock autopilot (its stream set at ArduPilot's
+typical rates, or at the rates the GCS sets with SET_MESSAGE_INTERVAL), which is what a
+standard boat really costs on the shared channel (:mod:`gcs.standard`, :mod:`gcs.linkplan`).
 """
 
 from __future__ import annotations
@@ -133,6 +136,81 @@ def _heartbeat_bytes(enc: Encoder) -> int:
     return len(enc.encode(hb))
 
 
+#: ArduPilot's typical stream rates (SRx_ defaults as MAVProxy asks for them), Hz.
+ARDUPILOT_STREAM_HZ = (("GLOBAL_POSITION_INT", 4.0), ("ATTITUDE", 4.0), ("VFR_HUD", 4.0), ("GPS_RAW_INT", 2.0),
+                       ("SYS_STATUS", 1.0), ("MISSION_CURRENT", 1.0))
+#: What the GCS sets with SET_MESSAGE_INTERVAL on a standard boat (:mod:`gcs.standard`), Hz; 0 = off.
+#: Fusion needs position, velocity and heading (GLOBAL_POSITION_INT, ATTITUDE); progress needs
+#: MISSION_CURRENT; the rest is what a console shows and can come slowly.
+REDUCED_STREAM_HZ = (("GLOBAL_POSITION_INT", 2.0), ("ATTITUDE", 2.0), ("VFR_HUD", 0.0), ("GPS_RAW_INT", 0.0),
+                     ("SYS_STATUS", 0.2), ("MISSION_CURRENT", 1.0))
+
+
+def _stream_frame(enc: Encoder, name: str, s: VesselSample) -> bytes:
+    """One frame of a standard stream with realistic values from sample ``s``."""
+    if name in ("GLOBAL_POSITION_INT", "ATTITUDE"):
+        gpi, att, _ = _standard_frames(enc, s)
+        return gpi if name == "GLOBAL_POSITION_INT" else att
+    lat = _LAT0_DEG + s.y_m / _M_PER_DEG_LAT
+    lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
+    speed = math.hypot(s.vx_mps, s.vy_mps)
+    cdeg = round(math.degrees((math.pi / 2 - s.heading_rad) % (2 * math.pi)) * 100) % 36000
+    if name == "VFR_HUD":
+        msg = mav.MAVLink_vfr_hud_message(speed, speed, cdeg // 100, 40, 0.0, 0.0)
+    elif name == "GPS_RAW_INT":
+        msg = mav.MAVLink_gps_raw_int_message(s.time_boot_ms * 1000, 3, round(lat * 1e7), round(lon * 1e7), 43_000,
+                                              80, 120, round(speed * 100), cdeg, 12)
+    elif name == "SYS_STATUS":
+        msg = mav.MAVLink_sys_status_message(0x3F, 0x3F, 0x3F, 100, 12600, 150, 95, 0, 0, 0, 0, 0, 0)
+    elif name == "MISSION_CURRENT":
+        msg = mav.MAVLink_mission_current_message(3, 8, mav.MISSION_STATE_ACTIVE, 1)
+    else:
+        raise DialectRangeError("stream", name, "one of " + ", ".join(n for n, _ in ARDUPILOT_STREAM_HZ))
+    return enc.encode(msg)
+
+
+def standard_boat(params: LinkParams = LinkParams(), rates_hz=REDUCED_STREAM_HZ, name: str = "standard_boat",
+                  samples: list[VesselSample] | None = None) -> EncodingBudget:
+    """What a stock autopilot costs on the channel with its streams at ``rates_hz``.
+
+    Parameters
+    ----------
+    params : LinkParams
+        Channel (``rate_hz`` and ``batch_len`` are not used: the streams set the rates).
+    rates_hz : sequence of (message name, Hz)
+        Stream rates; 0 = off. Default: what the GCS sets (:data:`REDUCED_STREAM_HZ`).
+    name : str
+    samples : list of VesselSample, optional
+        Values the frames carry (default: a realistic run).
+
+    Returns
+    -------
+    EncodingBudget
+        ``bytes_per_sample`` is per GLOBAL_POSITION_INT (one fused sample each).
+    """
+    if samples is None:
+        samples = realistic_samples(n=50)
+    enc = Encoder(1, mav.MAV_COMP_ID_AUTOPILOT1, signing_key=BENCH_KEY if params.signed else None)
+    rates = dict(rates_hz)
+    per_s = _heartbeat_bytes(enc) * params.heartbeat_hz
+    for stream, hz in rates.items():
+        if hz < 0 or not math.isfinite(hz):
+            raise DialectRangeError(f"rates_hz[{stream}]", hz, ">= 0")
+        if hz:
+            per_s += hz * sum(len(_stream_frame(enc, stream, s)) for s in samples) / len(samples)
+    pos_hz = rates.get("GLOBAL_POSITION_INT", 0.0)
+    usable = (1.0 - params.uplink_reserve) * params.bytes_per_s
+    shown = ", ".join(f"{k} {v:g}" for k, v in rates.items() if v)
+    return EncodingBudget(name, f"stock autopilot streams (Hz): {shown}", per_s / pos_hz if pos_hz else math.inf,
+                          per_s, per_s / params.bytes_per_s, int(usable // per_s))
+
+
+def standard_boats(params: LinkParams = LinkParams()) -> list[EncodingBudget]:
+    """The two rows of a standard boat: ArduPilot's typical rates and the GCS's reduced ones."""
+    return [standard_boat(params, ARDUPILOT_STREAM_HZ, "ardupilot_default"),
+            standard_boat(params, REDUCED_STREAM_HZ, "standard_boat")]
+
+
 def measure(params: LinkParams = LinkParams(), samples: list[VesselSample] | None = None) -> list[EncodingBudget]:
     """Budget of every encoding, from frames packed from ``samples`` (default: a realistic run)."""
     if samples is None:
@@ -192,16 +270,19 @@ def format_table(params: LinkParams, budgets: list[EncodingBudget], ratio_to: st
     head = (f"link {params.baud} baud 8N1 = {params.bytes_per_s:.0f} B/s, {params.rate_hz:g} Hz per boat, "
             f"1 Hz HEARTBEAT, {params.uplink_reserve:.0%} uplink reserve, "
             f"{'signed' if params.signed else 'unsigned'}")
-    cols = f"{'encoding':<15} {'B/sample':>9} {'B/s/boat':>9} {'airtime':>8} {'max boats':>9}"
+    cols = f"{'encoding':<17} {'B/sample':>9} {'B/s/boat':>9} {'airtime':>8} {'max boats':>9}"
     if ref:
         cols += f" {'vs ' + ref.name:>14}"
     lines = [head, cols, "-" * len(cols)]
     for b in budgets:
-        line = (f"{b.name:<15} {b.bytes_per_sample:>9.2f} {b.bytes_per_boat_s:>9.1f} {b.airtime_share:>8.1%} "
+        line = (f"{b.name:<17} {b.bytes_per_sample:>9.2f} {b.bytes_per_boat_s:>9.1f} {b.airtime_share:>8.1%} "
                 f"{b.max_boats:>9d}")
         if ref:
             line += f" {b.bytes_per_sample / ref.bytes_per_sample:>14.3f}"
         lines.append(line)
+    for b in budgets:
+        if b.name in ("ardupilot_default", "standard_boat"):
+            lines.append(f"{b.name}: {b.description}")
     for b in budgets:
         if b.missing:
             lines.append(f"note: {b.name} cannot carry {', '.join(b.missing)}")

@@ -42,6 +42,13 @@ class BadKind(enum.Enum):
     BAD_FLAGS = "bad_flags"  # incompatibility flags this implementation does not support
     TRUNCATED = "truncated"  # the input ended inside a frame
     DECODE = "decode"  # checksum passed but the payload did not unpack
+    # Rejected by a signature verifier (a whole, CRC-valid frame; see dialect.signing).
+    UNSIGNED = "unsigned"  # no signature where one is required
+    BAD_SIGNATURE = "bad_signature"  # signed, but with no key the verifier holds
+    REPLAY = "replay"  # timestamp not newer than its stream's last, or too old
+
+#: Kinds of verifier rejections (the frame itself was intact).
+REJECTED_KINDS = frozenset({BadKind.UNSIGNED, BadKind.BAD_SIGNATURE, BadKind.REPLAY})
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,6 +62,8 @@ class Frame:
     seq: int
     msgid: int
     signed: bool
+    #: True when a verifier checked the signature and timestamp (``signed`` alone is the flag).
+    authenticated: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,13 +72,16 @@ class BadFrame:
 
     ``nbytes`` bytes were dropped from the stream for this event; for a candidate frame that
     failed (CRC, unknown id, flags) that is its start marker alone, since the rest is searched
-    again for a frame.
+    again for a frame. A frame a verifier rejected (``REJECTED_KINDS``) was intact: all its
+    bytes are dropped, and ``sysid`` and ``msgid`` say whose and what it was.
     """
 
     kind: BadKind
     nbytes: int
     offset: int
     detail: str = ""
+    sysid: int | None = None
+    msgid: int | None = None
 
 
 Event = Frame | BadFrame
@@ -89,6 +101,9 @@ class ParserStats:
     bad_flags: int = 0
     truncated: int = 0
     decode: int = 0
+    unsigned: int = 0
+    bad_signature: int = 0
+    replay: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -96,6 +111,11 @@ class ParserStats:
     @property
     def bad_frames(self) -> int:
         return self.crc + self.unknown_id + self.bad_flags + self.truncated + self.decode
+
+    @property
+    def rejected(self) -> int:
+        """Intact frames a verifier refused (not counted in :attr:`bad_frames`)."""
+        return self.unsigned + self.bad_signature + self.replay
 
 
 @dataclass
@@ -108,9 +128,14 @@ class FrameParser:
         When True, every ``feed`` is one whole datagram: a frame still incomplete at its end is
         reported as :attr:`BadKind.TRUNCATED` and dropped. When False (serial streams), it waits
         for more bytes; call :meth:`flush` when the stream ends or goes quiet.
+    verifier : dialect.signing.SignatureVerifier, optional
+        When given, every intact frame is judged by it: accepted ones come out as
+        :class:`Frame` (``authenticated`` when signed), rejected ones as a :class:`BadFrame`
+        of kind ``UNSIGNED``, ``BAD_SIGNATURE`` or ``REPLAY`` covering the whole frame.
     """
 
     datagram: bool = False
+    verifier: object = None
     stats: ParserStats = field(default_factory=ParserStats)
     _buf: bytearray = field(default_factory=bytearray, repr=False)
     _offset: int = 0  # stream offset of _buf[0]
@@ -205,7 +230,18 @@ class FrameParser:
                 self._reject(BadKind.DECODE, f"message id {msgid}: {exc}", events)
                 continue
             sysid, compid, seq = (buf[5], buf[6], buf[4]) if v2 else (buf[3], buf[4], buf[2])
-            events.append(Frame(msg, raw, sysid, compid, seq, msgid, signed))
+            authenticated = False
+            if self.verifier is not None:
+                verdict = self.verifier.check(raw, sysid, compid, msgid, signed)
+                if not verdict.accepted:
+                    kind = BadKind(verdict.value)
+                    events.append(BadFrame(kind, total, self._offset, f"message id {msgid} from {sysid}/{compid}",
+                                           sysid, msgid))
+                    setattr(self.stats, kind.value, getattr(self.stats, kind.value) + 1)
+                    self._discard(total)
+                    continue
+                authenticated = signed
+            events.append(Frame(msg, raw, sysid, compid, seq, msgid, signed, authenticated))
             self.stats.frames += 1
             self.stats.bytes_good += total
             del buf[:total]
@@ -224,25 +260,49 @@ class Encoder:
         32-byte secret: when given, every frame is signed (MAVLink 2 signing).
     link_id : int
         Signing link id.
+    clock : callable, optional
+        Unix time (s) for signing timestamps; :func:`time.time` by default. Each signed frame
+        carries ``max(clock in 10 µs ticks, previous + 1)``, so timestamps strictly increase
+        even for many frames within one tick, or if the clock steps back.
     """
 
     def __init__(self, system_id: int, component_id: int, signing_key: bytes | None = None,
-                 link_id: int = 0) -> None:
+                 link_id: int = 0, clock=None) -> None:
         self._mav = mav.MAVLink(None, system_id, component_id)
         self.system_id = system_id
         self.component_id = component_id
+        self.signing_key = None
         if signing_key is not None:
             if len(signing_key) != 32:
                 raise ValueError(f"signing_key: {len(signing_key)} bytes, need 32")
+            if not 0 <= link_id <= 255:
+                raise ValueError(f"link_id = {link_id!r}: need 0..255")
+            self.signing_key = bytes(signing_key)
             self._mav.signing.secret_key = bytes(signing_key)
             self._mav.signing.link_id = link_id
             self._mav.signing.sign_outgoing = True
+            if clock is None:
+                import time
+
+                clock = time.time
+        self._clock = clock
         self.frames = 0
         self.bytes = 0
+
+    @property
+    def signed(self) -> bool:
+        return self.signing_key is not None
 
     def encode(self, message) -> bytes:
         """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``)."""
         msg = message.to_mavlink() if hasattr(message, "to_mavlink") else message
+        if self.signing_key is not None:
+            from .signing import unix_to_ticks
+
+            # pymavlink signs with signing.timestamp and then increments it; raising it to the
+            # clock first keeps it near real time across restarts.
+            sig = self._mav.signing
+            sig.timestamp = max(sig.timestamp, unix_to_ticks(self._clock()))
         frame = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) % 256
         self.frames += 1

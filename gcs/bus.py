@@ -34,6 +34,7 @@ import concurrent.futures
 import inspect
 import json
 import math
+import os
 import threading
 import time
 from collections.abc import Awaitable, Callable, Mapping
@@ -151,6 +152,36 @@ def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
 # --------------------------------------------------------------------------- config
 
 
+def read_users_file(path: str) -> dict[str, str]:
+    """``user:password`` lines (zenoh's dictionary format); errors name the file and line."""
+    users: dict[str, str] = {}
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as exc:
+        raise BusConfigError(f"users_file={path!r}: {exc.strerror or exc}") from exc
+    for n, line in enumerate(lines, 1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        user, sep, password = line.strip().partition(":")
+        if not sep or not user or not password:
+            raise BusConfigError(f"{path}:{n}: expected user:password")
+        users[user] = password
+    return users
+
+
+def read_credentials(user: str, password_file: str | None) -> tuple[str, str]:
+    """``(user, password)`` with the password read from a file (never from the command line)."""
+    if password_file is None:
+        raise BusConfigError(f"user {user!r}: needs a password file")
+    try:
+        password = Path(password_file).read_text().strip()
+    except OSError as exc:
+        raise BusConfigError(f"password file {password_file!r}: {exc.strerror or exc}") from exc
+    if not password:
+        raise BusConfigError(f"password file {password_file!r} is empty")
+    return user, password
+
+
 def parse_cfg_override(text: str) -> tuple[str, str]:
     """Split a ``--cfg KEY:VALUE`` argument (VALUE is JSON5) at its first colon.
 
@@ -206,6 +237,9 @@ class BusConfig:
     reconnect_period_s: tuple[float, float] | None = None
     config_file: str | None = None
     overrides: tuple[tuple[str, str], ...] = field(default=())
+    credentials: tuple[str, str] | None = None
+    users_file: str | None = None
+    operators: tuple[str, ...] = ("operator",)
 
     def __post_init__(self) -> None:
         try:
@@ -232,6 +266,13 @@ class BusConfig:
             raise BusConfigError(
                 f"reconnect_period_s={p!r}: must be (initial, max) with 0 < initial <= max"
             )
+        if self.credentials is not None and (len(self.credentials) != 2 or not all(self.credentials)):
+            raise BusConfigError("credentials: must be (user, password), both non-empty")
+        if self.users_file is not None:
+            users = read_users_file(self.users_file)
+            missing = [u for u in self.operators if u not in users]
+            if missing:
+                raise BusConfigError(f"users_file={self.users_file!r}: operator(s) {missing} have no password there")
         pairs = []
         for item in self.overrides:
             if isinstance(item, str):
@@ -251,12 +292,59 @@ class BusConfig:
         reconnect_period_s: tuple[float, float] | None = (0.2, 2.0),
         overrides: tuple = (),
         config_file: str | None = None,
+        credentials: tuple[str, str] | None = None,
     ) -> BusConfig:
         """A console's configuration: client mode, no listening, quick reconnection."""
         return cls(fleet=fleet, mode="client", listen=(), connect=tuple(connect),
                    connect_timeout_s=connect_timeout_s,
                    reconnect_period_s=reconnect_period_s, overrides=tuple(overrides),
-                   config_file=config_file)
+                   config_file=config_file, credentials=credentials)
+
+    def _auth_settings(self) -> list[tuple[str, str]]:
+        """Zenoh's user/password authentication and, on the GCS, its access control.
+
+        With ``users_file`` every session must log in (zenoh refuses the others at the
+        transport), and the access-control list lets only the ``operators`` query the
+        command key: every other account (a console's) reads the fleet's keys, subscribes and
+        asks for the latest values, but its commands never reach the GCS.
+        """
+        out: list[tuple[str, str]] = []
+        usrpwd: dict[str, str] = {}
+        if self.credentials is not None:
+            usrpwd.update(user=self.credentials[0], password=self.credentials[1])
+        if self.users_file is not None:
+            usrpwd["dictionary_file"] = str(Path(self.users_file).resolve())
+            if "user" not in usrpwd:  # a router authenticates itself to other routers too
+                usrpwd.update(user="oceano-gcs", password=os.urandom(16).hex())
+            prefix = fleet_prefix(self.fleet)
+            read = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
+                    "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
+            command_keys = [f"{prefix}/command", f"{prefix}/command/**"]
+            acl = {
+                "enabled": True,
+                "default_permission": "deny",
+                "rules": [
+                    {"id": "read-fleet", "permission": "allow", "flows": ["ingress", "egress"], "messages": read,
+                     "key_exprs": [f"{prefix}/**"]},
+                    {"id": "no-commands", "permission": "deny", "flows": ["ingress"], "messages": ["query"],
+                     "key_exprs": command_keys},
+                    {"id": "commands", "permission": "allow", "flows": ["ingress", "egress"],
+                     "messages": ["query", "reply"], "key_exprs": command_keys},
+                ],
+                "subjects": [
+                    {"id": "operators", "usernames": list(self.operators)},
+                    {"id": "readers", "usernames": [u for u in read_users_file(self.users_file)
+                                                    if u not in self.operators] or ["-"]},
+                ],
+                "policies": [
+                    {"rules": ["read-fleet", "commands"], "subjects": ["operators"]},
+                    {"rules": ["read-fleet", "no-commands"], "subjects": ["readers"]},
+                ],
+            }
+            out.append(("access_control", json.dumps(acl)))
+        if usrpwd:
+            out.append(("transport/auth/usrpwd", json.dumps(usrpwd)))
+        return out
 
     def to_zenoh(self) -> zenoh.Config:
         """Build the layered :class:`zenoh.Config` (file → fields → overrides)."""
@@ -287,6 +375,7 @@ class BusConfig:
                 "period_max_ms": max(1, int(most * 1000)),
                 "period_increase_factor": 2,
             })))
+        settings += self._auth_settings()
         for key, value in settings + list(self.overrides):
             try:
                 conf.insert_json5(key, value)

@@ -14,10 +14,14 @@ Example ``gcs.toml``::
     url = "udpin:0.0.0.0:14550"            # udpin / udpout / serial:/dev/ttyUSB0:57600
     kind = "oceano"                        # or "standard" (stock autopilots)
 
+    signing_key = "fleet.key"              # oceano keys create: every uplink frame is signed
+
     [zenoh]
     mode = "router"                        # embedded router; or "peer" / "client"
     listen = ["tcp/127.0.0.1:7447"]
     connect = []                           # an existing zenohd mesh
+    users_file = "zenoh-users.txt"         # user:password lines: every session must log in,
+    operators = ["operator"]               # and only these accounts may send commands
 
     [mavlink_out]
     url = "udpout:127.0.0.1:14551"         # where QGroundControl / MAVProxy listen
@@ -82,6 +86,8 @@ class ZenohConfig:
     listen: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
     connect: tuple[str, ...] = ()
     overrides: tuple[str, ...] = ()
+    users_file: str | None = None  # user:password lines; with it, commands need an operator login
+    operators: tuple[str, ...] = ("operator",)
 
 
 @dataclass(frozen=True)
@@ -102,11 +108,12 @@ class GcsConfig:
     missions: tuple[MissionConfig, ...] = ()
     states_out: str | None = None  # JSON lines of every published state (for replay checks)
     state_db: str | None = None  # SQLite file of what must survive a restart (gcs.store)
+    signing_key: str | None = None  # key file (oceano keys create): the GCS signs every uplink frame
     source: str = "<defaults>"
 
 
 _TOP_KEYS = {"fleet", "tlog", "origin", "link", "zenoh", "mavlink_out", "radio", "registry", "planner", "mission",
-             "states_out", "state_db"}
+             "states_out", "state_db", "signing_key"}
 
 
 def _get(table: dict, key: str, kinds: type | tuple[type, ...], where: str, default: Any = None,
@@ -150,6 +157,11 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         kw["states_out"] = str(_resolve(base, _get(doc, "states_out", str, w)))
     if "state_db" in doc:
         kw["state_db"] = str(_resolve(base, _get(doc, "state_db", str, w)))
+    if "signing_key" in doc:
+        path = _resolve(base, _get(doc, "signing_key", str, w))
+        if not path.exists():
+            raise ConfigError(f"{w}: signing_key = {doc['signing_key']!r}: no such file ({path})")
+        kw["signing_key"] = str(path)
     if "origin" in doc:
         o = _get(doc, "origin", dict, w, allowed="a table")
         ow = f"{w}: origin"
@@ -184,6 +196,8 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
                       "router, peer or client"),
             listen=tuple(_get(z, "listen", list, zw, ["tcp/127.0.0.1:7447"])),
             connect=tuple(_get(z, "connect", list, zw, [])),
+            users_file=str(_resolve(base, _get(z, "users_file", str, zw))) if "users_file" in z else None,
+            operators=tuple(_get(z, "operators", list, zw, ["operator"])),
         )
     if "mavlink_out" in doc:
         m = _get(doc, "mavlink_out", dict, w, allowed="a table with url")

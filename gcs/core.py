@@ -9,13 +9,20 @@ socket, a clock or Zenoh, so every rule is testable on a simulated clock.
 The channel is time-divided (:mod:`gcs.linkplan`): each cycle starts with the GCS HEARTBEAT
 beacon, followed by the GCS's uplink (origin, link plans, commands, sub-waypoint windows,
 guidance, at most what the GCS slot holds), then every vessel's slot.
+
+Standard vessels (stock autopilots, :mod:`gcs.standard`) share the registry, the fusion and
+the payloads; their samples come in through :meth:`GcsCore.ingest_samples` rather than
+frames, their link traffic is reserved as contention airtime in the plan, the uplink sends
+them nothing (no origin, link plan or windows: they know no oceano dialect), and their
+commands and mission windows leave the core as :class:`Drive` actions and a
+:class:`gcs.standard.StandardMission` that the MAVSDK shell carries out.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -66,13 +73,22 @@ class Alive:
 
 
 @dataclass(frozen=True)
+class Drive:
+    """An operation for a standard vessel's MAVSDK shell: ``arm``, or ``mode`` (arg: Rover custom mode)."""
+
+    sysid: int
+    op: str
+    arg: int = 0
+
+
+@dataclass(frozen=True)
 class Notice:
     level: str  # "info" | "warning" | "error"
     text: str
     sysid: int | None = None
 
 
-Action = Send | Publish | Alive | Notice
+Action = Send | Publish | Alive | Notice | Drive
 
 
 @dataclass(frozen=True)
@@ -94,6 +110,13 @@ class CoreConfig:
     link_stats_period_s: float = 1.0
     release_slot_after_s: float = 30.0
     join_distance_m: float = 5.0
+    #: Stream traffic reserved per standard vessel (B/s); None: priced by
+    #: :func:`dialect.budget.standard_boat` at the rates the GCS sets (``standard_rates_hz``).
+    standard_bytes_per_s: float | None = None
+    standard_rates_hz: tuple[tuple[str, float], ...] = ()  # () = dialect.budget.REDUCED_STREAM_HZ
+    standard_window_items: int = 8
+    standard_refill_items: int = 2
+    standard_every: int = 10  # a mission item every N sub-waypoints on a straight
 
 
 @dataclass
@@ -133,19 +156,24 @@ class Vessel:
 class GcsCore:
     """Sans-IO GCS: see the module docstring."""
 
-    def __init__(self, config: CoreConfig = CoreConfig(), fusion: Fusion | None = None) -> None:
+    def __init__(self, config: CoreConfig = CoreConfig(), fusion: Fusion | None = None,
+                 signing_key: bytes | None = None) -> None:
         self.config = config
         self.registry = Registry(lost_after_s=config.lost_after_s)
         self.fusion = fusion or Fusion()
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
-        self._encoder = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID)
+        # With a fleet key every uplink frame is signed (MAVLink 2 signing); boats with the key
+        # refuse anything unsigned, signed with another key, or replayed.
+        self._encoder = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID, signing_key=signing_key)
         self.plan: ChannelPlan | None = None
         self._plan_id = 0
         self._next_cycle_s: float | None = None
         self._rr = 0  # round-robin start of the uplink
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
+        self._plan_key: tuple = ()
+        self._standard_seq: dict[int, int] = {}
         self.stats = {"frames": 0, "bad_frames": 0, "samples": 0, "decode_errors": 0, "uplink_bytes": 0,
                       "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0}
 
@@ -191,6 +219,56 @@ class GcsCore:
         pending, self._pending = self._pending, {}
         return self._fuse(pending)
 
+    @property
+    def standard_rates_hz(self) -> tuple[tuple[str, float], ...]:
+        from dialect.budget import REDUCED_STREAM_HZ
+
+        return self.config.standard_rates_hz or REDUCED_STREAM_HZ
+
+    @property
+    def standard_bytes_per_s(self) -> float:
+        """Stream traffic one standard vessel puts on the channel (B/s)."""
+        if self.config.standard_bytes_per_s is None:
+            from dialect.budget import LinkParams, standard_boat
+
+            self.config = replace(self.config, standard_bytes_per_s=standard_boat(
+                LinkParams(baud=self.config.baud), self.standard_rates_hz).bytes_per_boat_s)
+        return self.config.standard_bytes_per_s
+
+    def ingest_samples(self, sysid: int, samples: list[dm.VesselSample], now_s: float, kind: str = "standard",
+                       link: str = "mavsdk", heartbeat: dict | None = None) -> list[Action]:
+        """Samples (and heartbeat facts) of a vessel that did not come in oceano frames.
+
+        Registers the vessel (under the pseudo link ``link``) as a frame would, takes
+        ``heartbeat`` (``mode``, ``armed``, ``system_status``, ``mav_type``), and queues the
+        samples for the next :meth:`flush`. A boot clock that went back by more than 10 s
+        restarts the vessel's estimate, as for oceano boats.
+        """
+        if not isinstance(sysid, int) or not 1 <= sysid <= 254 or sysid == dm.GCS_SYSTEM_ID:
+            raise CommandError(f"sysid={sysid!r}: a vessel system id must be in [1, 254]")
+        actions: list[Action] = []
+        seq = self._standard_seq.get(sysid, -1) + 1
+        self._standard_seq[sysid] = seq
+        v = self.vessels.get(sysid)
+        if v is None:
+            v = self.vessels[sysid] = Vessel(sysid, kind=kind)
+        v.kind = kind
+        for ev in self.registry.seen(sysid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind):
+            actions.extend(self._registry_event(ev, now_s))
+        if heartbeat:
+            v.mode = heartbeat.get("mode", v.mode)
+            v.armed = bool(heartbeat.get("armed", v.armed))
+            v.system_status = heartbeat.get("system_status", v.system_status)
+            v.mav_type = heartbeat.get("mav_type", v.mav_type)
+        if samples:
+            first = min(s.time_boot_ms for s in samples)
+            if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
+                self.fusion.reset(sysid)
+                actions.append(Notice("warning", f"vessel {sysid} clock went back: estimate restarted", sysid))
+            v.last_boot_ms = max(s.time_boot_ms for s in samples)
+            self._pending.setdefault(sysid, []).extend(samples)
+        return actions
+
     def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
         if f.sysid == dm.GCS_SYSTEM_ID or f.sysid == 0:
             return  # our own beacon echoed, or another GCS
@@ -202,8 +280,8 @@ class GcsCore:
         for ev in self.registry.seen(f.sysid, f.compid, f.seq, link, addr, now_s):
             actions.extend(self._registry_event(ev, now_s))
         v = self.vessels.get(f.sysid)
-        if v is None:
-            return
+        if v is None or v.kind != "oceano":
+            return  # a standard vessel's frames on an oceano link: MAVSDK reads its own link
         try:
             if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
                 v.mode = msg.custom_mode
@@ -272,6 +350,13 @@ class GcsCore:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.sysid, Vessel(ev.sysid))
             self.dirty.add(ev.sysid)
+            if v.kind != "oceano":
+                out = [Alive(ev.sysid, True),
+                       Notice("info", f"{v.kind} vessel {ev.sysid} {'found again' if ev.again else 'found'}",
+                              ev.sysid)]
+                if self._plan_key != self._traffic_key(now_s):
+                    out += self._replan(now_s)
+                return out
             if v.commands is None:
                 v.commands = CommandUplink(ev.sysid, timing=self.config.timing)
             self._queue_origin(v)
@@ -312,8 +397,22 @@ class GcsCore:
         keep = self.config.release_slot_after_s
         return sorted(r.sysid for r in self.registry.vessels.values() if now_s - r.last_seen_s <= keep)
 
+    def _traffic(self, now_s: float) -> list[VesselTraffic]:
+        out = []
+        for s in self._planned(now_s):
+            v = self.vessels.get(s)
+            if v is not None and v.kind != "oceano":
+                out.append(VesselTraffic(s, "standard", self.standard_bytes_per_s))
+            else:
+                out.append(VesselTraffic(s))
+        return out
+
+    def _traffic_key(self, now_s: float) -> tuple:
+        return tuple((t.sysid, t.kind) for t in self._traffic(now_s))
+
     def _replan(self, now_s: float) -> list[Action]:
-        active = [VesselTraffic(s) for s in self._planned(now_s)]
+        active = self._traffic(now_s)
+        self._plan_key = tuple((t.sysid, t.kind) for t in active)
         self._plan_id = self._plan_id % 65535 + 1
         try:
             plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
@@ -326,7 +425,10 @@ class GcsCore:
             self._next_cycle_s = now_s
         for slot in plan.slots:
             self._queue_plan(self.vessels[slot.sysid])
-        return [Notice("info", f"link plan {plan.plan_id}: {len(plan.slots)} vessels, {plan.rate_hz:g} Hz, "
+        std = len(active) - len(plan.slots)
+        return [Notice("info", f"link plan {plan.plan_id}: {len(plan.slots)} vessels"
+                               + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
+                               + f", {plan.rate_hz:g} Hz, "
                                f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
                                + (f" ({'; '.join(plan.notes)})" if plan.notes else ""))]
 
@@ -336,7 +438,7 @@ class GcsCore:
         actions: list[Action] = []
         for ev in self.registry.tick(now_s):
             actions.extend(self._registry_event(ev, now_s))
-        if self.plan is not None and [s.sysid for s in self.plan.slots] != self._planned(now_s):
+        if self.plan is not None and self._plan_key != self._traffic_key(now_s):
             actions.extend(self._replan(now_s))  # a vessel silent for long gives its slot back
         if self.plan is not None and self._next_cycle_s is not None and now_s >= self._next_cycle_s:
             # Keep the cycle's phase; skip whole cycles if the caller was late.
@@ -344,6 +446,8 @@ class GcsCore:
             self._next_cycle_s += (missed + 1) * self.plan.cycle_s
             actions.extend(self._cycle(now_s))
         for v in self.vessels.values():
+            if v.sysid not in self.registry.vessels:
+                continue  # restored from the store, not heard since: no link to report on
             if now_s - v.last_link_pub >= self.config.link_stats_period_s:
                 v.last_link_pub = now_s
                 actions.append(Publish("link", v.sysid, self.link_payload(v, now_s)))
@@ -352,6 +456,8 @@ class GcsCore:
     def _destinations(self) -> list[tuple[str, object]]:
         seen: dict[tuple[str, str], tuple[str, object]] = {}
         for r in self.registry.active():
+            if r.kind != "oceano":
+                continue
             seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
         return list(seen.values())
 
@@ -373,7 +479,8 @@ class GcsCore:
             actions.append(Send(link, addr, beacon))
         budget = self.plan.uplink_bytes_per_cycle
         bps = self.plan.bytes_per_s
-        vessels = [self.vessels[r.sysid] for r in self.registry.active() if r.sysid in self.vessels]
+        vessels = [self.vessels[r.sysid] for r in self.registry.active()
+                   if r.sysid in self.vessels and self.vessels[r.sysid].kind == "oceano"]
         if not vessels:
             return actions
         # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
@@ -531,12 +638,22 @@ class GcsCore:
             return waypoints
         return np.vstack((here, waypoints))
 
+    def _standard_mission(self, sysid: int, pid: int, points: np.ndarray):
+        from .standard import StandardMission
+
+        c = self.config
+        return StandardMission(sysid, pid, points, c.origin, window_items=c.standard_window_items,
+                               refill_items=c.standard_refill_items, every=c.standard_every)
+
     def _install(self, v: Vessel, path) -> list[Action]:
         points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
         pid = v.next_path_id
         v.next_path_id = pid % 65535 + 1
-        v.path = PathUplink(v.sysid, pid, points, window_points=self.config.window_points,
-                            lookahead_points=self.config.lookahead_points, timing=self.config.timing)
+        if v.kind != "oceano":
+            v.path = self._standard_mission(v.sysid, pid, points)
+        else:
+            v.path = PathUplink(v.sysid, pid, points, window_points=self.config.window_points,
+                                lookahead_points=self.config.lookahead_points, timing=self.config.timing)
         self.dirty.add(v.sysid)
         lat, lon = self._geodetic_arrays(path.x_m, path.y_m)
         v.path_payload = {
@@ -565,16 +682,23 @@ class GcsCore:
             raise CommandError(f"vessel {sysid} is not known (known: {known})")
         return v
 
-    def start(self, sysid: int) -> None:
+    def start(self, sysid: int) -> list[Action]:
+        """Arm and switch to AUTO (queued; for a standard vessel, :class:`Drive` actions)."""
         v = self._vessel(sysid)
+        if v.kind != "oceano":
+            return [Drive(sysid, "arm"), Drive(sysid, "mode", MODE_AUTO)]
         assert v.commands is not None
         v.commands.submit(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         v.commands.submit(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_AUTO)
+        return []
 
-    def set_mode(self, sysid: int, mode: int) -> None:
+    def set_mode(self, sysid: int, mode: int) -> list[Action]:
         v = self._vessel(sysid)
+        if v.kind != "oceano":
+            return [Drive(sysid, "mode", mode)]
         assert v.commands is not None
         v.commands.submit(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+        return []
 
     # ----------------------------------------------------------------- commands
     def command(self, request: dict, now_s: float) -> tuple[dict, list[Action]]:
@@ -602,15 +726,15 @@ class GcsCore:
             else:
                 raise CommandError("assign needs 'mission' (a mission file) or 'waypoints' ([[x_m, y_m], ...])")
             if request.get("start"):
-                self.start(sysid)
+                actions = list(actions) + self.start(sysid)
             v = self.vessels[sysid]
             return {"sysid": sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
         if verb == "start":
-            self.start(request.get("sysid"))
+            actions = self.start(request.get("sysid"))
             return {"sysid": request["sysid"], "queued": ["arm", "mode AUTO"]}, actions
         if verb in ("hold", "resume"):
             mode = MODE_HOLD if verb == "hold" else MODE_AUTO
-            self.set_mode(request.get("sysid"), mode)
+            actions = self.set_mode(request.get("sysid"), mode)
             return {"sysid": request["sysid"], "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
         if verb == "set_rates":
             rate = request.get("rate_hz", self.config.rate_hz)
@@ -631,7 +755,14 @@ class GcsCore:
                "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2)}
         if v.path is not None:
             out["path"] = {"path_id": v.path.path_id, "current_index": v.path.current_index, "total": v.path.total,
-                           "held_end": v.path.held_end, "finished": v.path.finished}
+                           "held_end": v.path.held_end, "finished": v.path.finished,
+                           "lowest_index_sent": getattr(v.path, "lowest_index_sent", None)}
+            out["uplink"] = {"windows_sent": v.path.windows_sent, "windows_acked": v.path.windows_acked,
+                             "retries": v.path.retries_total, "failures": v.path.failures,
+                             "last_ack_delay_s": v.path.last_ack_delay_s}
+            if v.kind != "oceano":
+                out["uplink"]["mission_items_sent"] = v.path.items_sent
+                out["uplink"]["waypoints"] = v.path.waypoints
         return out
 
     # -------------------------------------------------------------- durability
@@ -660,7 +791,12 @@ class GcsCore:
             v.next_path_id = r.next_path_id
             if v.commands is None:
                 v.commands = CommandUplink(r.sysid, timing=self.config.timing)
-            if r.path is not None:
+            if r.path is not None and v.kind != "oceano":
+                v.path = self._standard_mission(r.sysid, r.path.path_id, r.path.points)
+                v.path.current_k = int(np.searchsorted(v.path.keep, r.path.current_index))
+                v.path_payload = r.path.payload
+                actions.append(Publish("path", r.sysid, r.path.payload))
+            elif r.path is not None:
                 v.path = PathUplink(r.sysid, r.path.path_id, r.path.points, window_points=self.config.window_points,
                                     lookahead_points=self.config.lookahead_points, timing=self.config.timing,
                                     start_index=r.path.held_first, held_end=r.path.held_end)

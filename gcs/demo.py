@@ -7,6 +7,17 @@ everything, and writes ``summary.json`` and plots to the output folder: per boat
 position RMSE against truth and against raw GNSS, cross-track error, mission progress, and
 the link statistics.
 
+With ``standard_boats = M`` the fleet is mixed: M more boats run as stock ArduPilot boats
+(``oceano sim --standard-only``, system ids after the oceano boats) behind a second
+``oceano link`` relay with the same baud and loss, and the GCS drives them through MAVSDK on a
+second link of kind ``standard``. The second relay is a second radio channel: MAVSDK needs
+its own UDP endpoint and the relay serves one GCS endpoint, so the standard boats' airtime
+is measured on their own channel (``link_std.json``) while the link plan still reserves it
+as contention on the shared one. That channel listens before talking (``--csma``, as SiK
+radios' LBT does): a stock boat keeps to no slot, and on a pure-ALOHA channel its streams
+collided with about half of the GCS's frames (154 of 331 in a trial), so that commands and
+mission uploads through MAVSDK never got through.
+
 Everything runs on one clock scale: with ``--speed X`` the boats, the GCS and the radio all run
 X times faster than the wall clock (the radio's baud rate is scaled with them), so airtime,
 slots and timeouts keep their meaning in simulated seconds.
@@ -54,6 +65,11 @@ class DemoConfig:
     mavlink_out_port: int | None = None  # where MAVLink out goes (udpout); None: a free port
     spacing_m: float = 2.0
     offsets_m: tuple[tuple[float, float], ...] = field(default=())
+    standard_boats: int = 0  # stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK
+
+    @property
+    def sysids(self) -> list[int]:
+        return list(range(1, self.boats + self.standard_boats + 1))
 
 
 def free_udp_port() -> int:
@@ -73,15 +89,18 @@ def boat_offset(i: int) -> tuple[float, float]:
     return (0.0, 8.0 * i)
 
 
-def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None) -> Path:
+def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, std_port: int | None = None) -> Path:
     mission = bundled_mission_path()
     lines = ['fleet = "demo"', 'tlog = "gcs.tlog"', 'states_out = "states.jsonl"', "",
-             "[[link]]", f'url = "udpin:127.0.0.1:{gcs_port}"', "",
+             "[[link]]", f'url = "udpin:127.0.0.1:{gcs_port}"', ""]
+    if std_port is not None:
+        lines += ["[[link]]", f'url = "udpin:127.0.0.1:{std_port}"', 'kind = "standard"', ""]
+    lines += [
              "[zenoh]", 'mode = "router"', f'listen = ["tcp/127.0.0.1:{cfg.zenoh_port}"]', "",
              "[planner]", f"spacing_m = {cfg.spacing_m}", ""]
     if mav_out_port is not None:
         lines += ["[mavlink_out]", f'url = "udpout:127.0.0.1:{mav_out_port}"', ""]
-    for i in range(cfg.boats):
+    for i in range(cfg.boats + cfg.standard_boats):
         off = cfg.offsets_m[i] if i < len(cfg.offsets_m) else boat_offset(i)
         lines += ["[[mission]]", f"sysid = {i + 1}", f"file = {json.dumps(str(mission))}",
                   f"offset_m = [{off[0]}, {off[1]}]", "start = true", ""]
@@ -153,11 +172,13 @@ def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
 def run_demo(cfg: DemoConfig, log=print) -> dict:
     """Run the whole demo; return the summary (also written to ``cfg.out/summary.json``)."""
     cfg.out.mkdir(parents=True, exist_ok=True)
-    for stale in ("states.jsonl", "gcs.tlog"):
+    for stale in ("states.jsonl", "gcs.tlog", "truth_std.npz", "link_std.json"):
         (cfg.out / stale).unlink(missing_ok=True)
     gcs_port, boats_port = free_udp_port(), free_udp_port()
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
-    gcs_toml = _write_gcs_config(cfg, gcs_port, mav_out_port)
+    std_gcs_port, std_boats_port = (free_udp_port(), free_udp_port()) if cfg.standard_boats else (None, None)
+    gcs_toml = _write_gcs_config(cfg, gcs_port, mav_out_port, std_gcs_port)
+    n_all = cfg.boats + cfg.standard_boats
     zenoh_ep = f"tcp/127.0.0.1:{cfg.zenoh_port}"
     procs = Processes(cfg.out)
     wall_limit = cfg.duration_s / cfg.speed + 60.0
@@ -170,6 +191,11 @@ def run_demo(cfg: DemoConfig, log=print) -> dict:
                                   f"udpout:127.0.0.1:{gcs_port}", "--baud", str(9600 * cfg.speed), "--loss",
                                   str(cfg.loss), "--seed", str(cfg.seed), "--stats-json",
                                   str(cfg.out / "link.json")])
+        if cfg.standard_boats:
+            procs.start("link_std", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{std_boats_port}", "--gcs-side",
+                                          f"udpout:127.0.0.1:{std_gcs_port}", "--baud", str(9600 * cfg.speed),
+                                          "--loss", str(cfg.loss), "--seed", str(cfg.seed + 1), "--stats-json",
+                                          str(cfg.out / "link_std.json"), "--csma"])
         time.sleep(0.5)  # the router and the relay bind before the boats talk
         for k in range(cfg.consoles):
             procs.start(f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"])
@@ -178,6 +204,13 @@ def run_demo(cfg: DemoConfig, log=print) -> dict:
         procs.start("sim", PY + ["sim", "--boats", str(cfg.boats), "--gcs", f"udpout:127.0.0.1:{boats_port}",
                                  "--speed", str(cfg.speed), "--seed", str(cfg.seed), "--truth-out",
                                  str(cfg.out / "truth.npz")])
+        if cfg.standard_boats:
+            # MAVSDK beats at 1 Hz of wall time: the boat's GCS failsafe must allow for the speed-up.
+            procs.start("sim_std", PY + ["sim", "--standard-only", "--boats", str(cfg.standard_boats),
+                                         "--sysid-base", str(cfg.boats + 1), "--gcs",
+                                         f"udpout:127.0.0.1:{std_boats_port}", "--speed", str(cfg.speed),
+                                         "--seed", str(cfg.seed + 1), "--gcs-timeout", str(max(5.0, 6 * cfg.speed)),
+                                         "--truth-out", str(cfg.out / "truth_std.npz")])
         offset = 0
         latest: dict[int, dict] = {}
         late_done = False
@@ -187,19 +220,20 @@ def run_demo(cfg: DemoConfig, log=print) -> dict:
             latest.update(new)
             finished = {s: bool(p.get("mission", {}).get("finished")) for s, p in latest.items()}
             sim_t = (time.monotonic() - t0) * cfg.speed
-            if cfg.late_console and not late_done and sim_t > 60 and len(latest) == cfg.boats:
+            if cfg.late_console and not late_done and sim_t > 60 and len(latest) == n_all:
                 late_done = True
                 with open(cfg.out / "late_console.txt", "w") as f:
                     subprocess.run(PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--once", "--json"],
                                    stdout=f, stderr=subprocess.STDOUT, timeout=30)
-            if len(finished) == cfg.boats and all(finished.values()):
-                log(f"all {cfg.boats} boats finished their missions after {sim_t:.0f} simulated s")
+            if len(finished) == n_all and all(finished.values()):
+                log(f"all {n_all} boats finished their missions after {sim_t:.0f} simulated s")
                 break
             time.sleep(0.5)
         else:
             log(f"time ran out ({cfg.duration_s:g} simulated s); finished: {finished}")
     finally:
         procs.stop("sim")
+        procs.stop("sim_std")
         procs.stop_all()
     summary = summarise(cfg, finished)
     (cfg.out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -261,6 +295,21 @@ def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
                 "y_m": np.array([r[2] for r in v])} for k, v in rows.items()}
 
 
+def load_standard_samples(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """Positions standard boats reported (``oceano.sample/1`` lines of states.jsonl): t_s, x_m, y_m."""
+    rows: dict[int, list[tuple[float, float, float]]] = {}
+    if not path.exists():
+        return {}
+    for line in path.read_text().splitlines():
+        if '"oceano.sample/1"' not in line:
+            continue
+        p = json.loads(line)
+        if p["x_m"] is not None and p["y_m"] is not None and math.isfinite(p["x_m"]):
+            rows.setdefault(p["sysid"], []).append((p["t_s"], p["x_m"], p["y_m"]))
+    return {k: {"t_s": np.array([r[0] for r in v]), "x_m": np.array([r[1] for r in v]),
+                "y_m": np.array([r[2] for r in v])} for k, v in rows.items()}
+
+
 def _rmse(err: np.ndarray) -> float:
     err = err[np.isfinite(err)]
     return float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan
@@ -294,14 +343,21 @@ def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
 
 
 def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
-    out: dict = {"boats": {}, "config": {"boats": cfg.boats, "loss": cfg.loss, "speed": cfg.speed, "seed": cfg.seed}}
-    states = load_states(cfg.out / "states.jsonl") if (cfg.out / "states.jsonl").exists() else {}
-    truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
-    gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
+    out: dict = {"boats": {}, "config": {"boats": cfg.boats, "standard_boats": cfg.standard_boats, "loss": cfg.loss,
+                                         "speed": cfg.speed, "seed": cfg.seed}}
+    states, truth, gnss = _load_run(cfg)
     paths = load_paths(cfg.out / "states.jsonl")
-    for i in range(cfg.boats):
-        sysid = i + 1
-        b: dict = {"finished": bool(finished.get(sysid, False))}
+    gcs_summary = {}
+    if (cfg.out / "gcs_summary.json").exists():
+        try:
+            gcs_summary = {v["sysid"]: v for v in json.loads((cfg.out / "gcs_summary.json").read_text())["vessels"]}
+        except (json.JSONDecodeError, KeyError):
+            pass
+    for sysid in cfg.sysids:
+        b: dict = {"finished": bool(finished.get(sysid, False)),
+                   "kind": "standard" if sysid > cfg.boats else "oceano"}
+        if sysid in gcs_summary and "uplink" in gcs_summary[sysid]:
+            b["uplink"] = gcs_summary[sysid]["uplink"]
         s, tr = states.get(sysid), truth.get(sysid)
         if s is not None:
             mission = s["last"].get("mission", {})
@@ -321,7 +377,7 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
                 b["cross_track_rms_m"] = _rmse(xte)
                 b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
         out["boats"][str(sysid)] = b
-    for name in ("link.json", "gcs_summary.json"):
+    for name in ("link.json", "link_std.json", "gcs_summary.json"):
         p = cfg.out / name
         if p.exists():
             try:
@@ -347,20 +403,28 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
     return out
 
 
+def _load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
+    """States, truth and raw positions of every boat (standard boats: what they reported)."""
+    states = load_states(cfg.out / "states.jsonl") if (cfg.out / "states.jsonl").exists() else {}
+    truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
+    if (cfg.out / "truth_std.npz").exists():
+        truth.update(load_truth(cfg.out / "truth_std.npz"))
+    gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
+    gnss.update(load_standard_samples(cfg.out / "states.jsonl"))
+    return states, truth, gnss
+
+
 def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    states = load_states(cfg.out / "states.jsonl")
-    truth = load_truth(cfg.out / "truth.npz")
-    gnss = load_raw_gnss(cfg.out / "gcs.tlog")
+    states, truth, gnss = _load_run(cfg)
     files = []
     fig, ax = plt.subplots(figsize=(8, 7))
     paths = load_paths(cfg.out / "states.jsonl")
-    for i in range(cfg.boats):
-        sysid = i + 1
+    for i, sysid in enumerate(cfg.sysids):
         if sysid in paths:
             ax.plot(paths[sysid]["x_m"], paths[sysid]["y_m"], "k--", lw=0.8, label="planned path" if i == 0 else None)
         if sysid in truth:
@@ -376,9 +440,10 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
     fig.savefig(files[-1], dpi=120)
     plt.close(fig)
 
-    fig, axes = plt.subplots(cfg.boats, 1, figsize=(9, 2.6 * cfg.boats), squeeze=False, sharex=True)
-    for i in range(cfg.boats):
-        sysid, ax = i + 1, axes[i, 0]
+    n = len(cfg.sysids)
+    fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n), squeeze=False, sharex=True)
+    for i, sysid in enumerate(cfg.sysids):
+        ax = axes[i, 0]
         if sysid not in states or sysid not in truth:
             continue
         s, tr = states[sysid], truth[sysid]

@@ -5,6 +5,13 @@ to the tlog before the core processes it (garbage and failed checksums are count
 logged: a tlog holds frames); the core's actions are carried out here (frames to the links,
 payloads to Zenoh, liveliness tokens, log lines). Operator commands arrive on a Zenoh thread
 and are handed to the event loop, so the core is only ever touched from one thread.
+
+A link of kind ``standard`` is a MAVSDK instance (:class:`gcs.standard.StandardLink`) that
+listens on the link's URL and drives the stock autopilots it finds, as tasks in this loop:
+their samples go to :meth:`GcsCore.ingest_samples`, the core's :class:`~gcs.core.Drive`
+actions to their command queues. MAVSDK owns that socket, so the tlog holds no frames of
+standard boats; with ``states_out`` their samples are written there instead (schema
+``oceano.sample/1``), for the comparison against truth.
 """
 
 from __future__ import annotations
@@ -18,7 +25,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .config import GcsConfig
-from .core import Alive, CommandError, CoreConfig, GcsCore, Notice, Publish, Send
+from .core import Alive, CommandError, CoreConfig, Drive, GcsCore, Notice, Publish, Send
 from .mavlink_out import MavlinkOut
 from .tlog import TlogWriter
 from .transport import Link, UdpLink, is_datagram, open_link
@@ -53,9 +60,15 @@ class GcsService:
     """Run with ``await service.run(stop_event)``; ``bus`` is a :class:`gcs.bus.FleetBus` or None."""
 
     def __init__(self, config: GcsConfig, bus: Any = None, clock: Callable[[], float] = time.monotonic,
-                 wall: Callable[[], float] = time.time) -> None:
+                 wall: Callable[[], float] = time.time, time_scale: float = 1.0) -> None:
         self.config = config
-        self.core = GcsCore(core_config(config))
+        self.time_scale = time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
+        key = None
+        if config.signing_key:
+            from dialect.signing import load_key
+
+            key = load_key(config.signing_key)
+        self.core = GcsCore(core_config(config), signing_key=key)
         self.bus = bus
         self.clock = clock
         self.wall = wall
@@ -79,6 +92,9 @@ class GcsService:
         self._flush_scheduled = False
         self._boot = clock()
         self.ready = asyncio.Event()
+        self.standard_links: dict[str, Any] = {}
+        self._standard_tasks: list[asyncio.Task] = []
+        self._standard_ops: dict[int, asyncio.Queue] = {}
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
@@ -88,6 +104,9 @@ class GcsService:
             self._assigned.update(r.sysid for r in records if r.path is not None)
         for i, lc in enumerate(self.config.links):
             name = f"link{i}"
+            if lc.kind == "standard":
+                self._open_standard(name, lc.url)
+                continue
             link = await open_link(lc.url, lambda data, addr, name=name: self._on_data(name, data, addr))
             self.links[name] = link
             self.core.add_link(name, datagram=is_datagram(link))
@@ -102,6 +121,41 @@ class GcsService:
 
             # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
             self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command))
+
+    def _open_standard(self, name: str, url: str) -> None:
+        from .standard import StandardLink, VesselIO
+
+        io = VesselIO(samples=lambda sysid, samples, hb, name=name: self._on_standard(name, sysid, samples, hb),
+                      mission=self._standard_mission, progress=self.core.dirty.add,
+                      notice=lambda level, text, sysid: self._execute([Notice(level, text, sysid)]),
+                      clock=self.clock, origin=self.config.origin, rates_hz=self.core.standard_rates_hz,
+                      # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
+                      bytes_per_s=self.config.baud / 10 * self.time_scale, ops=self._standard_ops)
+        link = StandardLink(name, url, io)
+        self.standard_links[name] = link
+        self._standard_tasks.append(asyncio.ensure_future(link.run()))
+        log.info("link %s: %s (standard, MAVSDK)", name, url)
+
+    def _standard_mission(self, sysid: int):
+        v = self.core.vessels.get(sysid)
+        return v.path if v is not None and v.kind != "oceano" else None
+
+    def _on_standard(self, link: str, sysid: int, samples: list, heartbeat: dict) -> None:
+        try:
+            actions = self.core.ingest_samples(sysid, samples, self.clock(), link=f"{link}:mavsdk",
+                                               heartbeat=heartbeat)
+        except Exception:
+            log.exception("core failed on samples of standard vessel %d", sysid)
+            return
+        if samples and self._states_out is not None:
+            for smp in samples:
+                self._states_out.write(json.dumps(
+                    {"schema": "oceano.sample/1", "sysid": sysid, "t_s": smp.t_s, "x_m": smp.x_m, "y_m": smp.y_m,
+                     "valid": int(smp.valid)}, separators=(",", ":")) + "\n")
+        self._execute(actions)
+        if not self._flush_scheduled and self._loop is not None:
+            self._flush_scheduled = True
+            self._loop.call_soon(self._flush)
 
     def local_address(self, i: int = 0) -> tuple[str, int]:
         link = self.links[f"link{i}"]
@@ -152,6 +206,10 @@ class GcsService:
             elif isinstance(a, Alive):
                 if self.bus is not None:
                     (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.sysid)
+            elif isinstance(a, Drive):
+                from .standard import StandardOp
+
+                self._standard_ops.setdefault(a.sysid, asyncio.Queue()).put_nowait(StandardOp(a.op, a.arg))
             elif isinstance(a, Notice):
                 self.stats.notices += 1
                 getattr(log, a.level if a.level in ("info", "warning", "error") else "info")(a.text)
@@ -247,6 +305,12 @@ class GcsService:
             self._store.save(self.core.snapshot(sorted(dirty)))
 
     def close(self) -> None:
+        for task in self._standard_tasks:
+            task.cancel()
+        self._standard_tasks.clear()
+        for link in self.standard_links.values():
+            link.close()
+        self.standard_links.clear()
         if self._store is not None:
             self._persist(self.clock(), force=True)
             self._store.close()

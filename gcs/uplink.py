@@ -103,6 +103,7 @@ class PathUplink:
         self.failures = 0
         self.last_ack_delay_s: float | None = None
         self._first_sent_at: float | None = None
+        self.lowest_index_sent: int | None = None  # in this process: a restart must not go below what was held
 
     @property
     def total(self) -> int:
@@ -149,6 +150,7 @@ class PathUplink:
         flags = (WINDOW_NEW_PATH if first == self.held_first and self.windows_acked == 0 else 0) | (
             WINDOW_LAST if end == self.total else 0)
         self._outstanding = PathWindow(self.sysid, self.path_id, first, self.points[first:end], flags)
+        self.lowest_index_sent = first if self.lowest_index_sent is None else min(self.lowest_index_sent, first)
         self._sent_at = now_s
         self._first_sent_at = now_s
         self._retries = 0

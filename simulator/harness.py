@@ -5,10 +5,16 @@ channel model exchange bytes on a :class:`~simulator.clock.SimClock`, so a missi
 half-duplex link runs many times faster than real time and is reproducible for a seed. Used by
 tests and by the link-fault benchmark; the real-process runs (``oceano demo``) check the same
 behaviour over sockets.
+
+Fault injection: :attr:`Harness.gcs_muted` and :attr:`Harness.muted_boats` switch a
+transmitter off (its frames never reach the channel) to model a lost GCS or a silent boat,
+and :meth:`Harness.inject` puts a third station's frames on the air at a given time, an
+attacker on the link (they reach the boats, and collide like any other frame).
 """
 
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,6 +31,8 @@ class HarnessStats:
     delivered_to_boats: int = 0
     states: int = 0
     published: list = field(default_factory=list)
+    injected: int = 0
+    muted_frames: int = 0
 
 
 class Harness:
@@ -45,6 +53,33 @@ class Harness:
         self.keep_states = keep_states
         self.gcs.add_link("radio", datagram=True)
         self.on_action = None
+        #: While True the GCS's frames are not sent (a GCS outage, as the boats see it).
+        self.gcs_muted = False
+        #: System ids of boats whose transmitters are off.
+        self.muted_boats: set[int] = set()
+        self._injections: list[tuple[float, int, bytes, bool]] = []
+        self._n_injections = 0
+
+    def inject(self, data: bytes, at_s: float | None = None, *, via_radio: bool = True,
+               station: object = "attacker") -> None:
+        """Have ``station`` transmit ``data`` to the boats at ``at_s`` (default: the next step).
+
+        With ``via_radio`` the frame goes on the channel (airtime, loss, collisions); without,
+        it is handed to every boat directly at that time.
+        """
+        t = self.t_s if at_s is None else float(at_s)
+        heapq.heappush(self._injections, (t, self._n_injections, bytes(data), via_radio, station))
+        self._n_injections += 1
+
+    def _inject_due(self) -> None:
+        while self._injections and self._injections[0][0] <= self.t_s + 1e-12:
+            _, _, data, via_radio, station = heapq.heappop(self._injections)
+            self.stats.injected += 1
+            if via_radio:
+                self.radio.transmit(self.t_s, "gcs", data, station=station)
+            else:
+                for core in self.sim.cores:
+                    core.receive(data, self.t_s)
 
     def run(self, duration_s: float) -> HarnessStats:
         from gcs.core import Publish, Send
@@ -55,8 +90,12 @@ class Harness:
             self.sim.advance_to(self.t_s)
             for i, core in enumerate(self.sim.cores):
                 for frame in core.poll(self.t_s):
+                    if core.sysid in self.muted_boats:
+                        self.stats.muted_frames += 1
+                        continue
                     self.radio.transmit(self.t_s, "boats", frame, station=("boat", core.sysid))
                     self.stats.downlink_frames += 1
+            self._inject_due()
             actions = self.gcs.tick(self.t_s)
             for d in self.radio.deliveries(self.t_s):
                 if d.side == "gcs":
@@ -68,8 +107,11 @@ class Harness:
                         core.receive(d.data, d.t_s)
             for a in actions:
                 if isinstance(a, Send):
-                    self.radio.transmit(self.t_s, "gcs", a.data, station="gcs")
-                    self.stats.uplink_frames += 1
+                    if self.gcs_muted:
+                        self.stats.muted_frames += 1
+                    else:
+                        self.radio.transmit(self.t_s, "gcs", a.data, station="gcs")
+                        self.stats.uplink_frames += 1
                 elif isinstance(a, Publish) and a.what == "state":
                     self.stats.states += 1
                     if self.keep_states:

@@ -10,7 +10,10 @@ frames queue (and are dropped when a station's backlog exceeds ``max_backlog_s``
 Frames that survive may be lost at random (independent loss, and/or a Gilbert–Elliott
 two-state burst channel stepped once per frame), and may arrive with bits flipped (a bit
 error rate; the receiver's CRC check fails). They arrive ``latency_s`` after their last
-byte left. The channel is driven by explicit times: :meth:`RadioChannel.transmit` at
+byte left; optionally a frame is delivered twice (``dup_p``, as a repeater or a retrying
+modem does) or held back by up to ``reorder_delay_s`` (``reorder_p``) so that later frames
+overtake it. Both default to off and then draw no random numbers, so older runs replay
+identically. The channel is driven by explicit times: :meth:`RadioChannel.transmit` at
 nondecreasing ``t_s``, :meth:`RadioChannel.deliveries` up to a time. One seeded
 ``numpy.random.Generator`` makes a run reproducible.
 """
@@ -45,15 +48,43 @@ class GilbertElliott:
         Transition probabilities per frame.
     loss_good, loss_bad : float
         Loss probability of a frame in each state.
+    mean_bad_s, mean_good_s : float
+        When both are > 0 the chain runs in continuous time instead (bursts of mean length
+        ``mean_bad_s`` seconds every ``mean_bad_s + mean_good_s`` on average, whatever the
+        frame rate), and the per-frame probabilities are ignored; see :meth:`bursts`.
     """
 
     p_good_to_bad: float = 0.01
     p_bad_to_good: float = 0.3
     loss_good: float = 0.0
     loss_bad: float = 1.0
+    mean_bad_s: float = 0.0
+    mean_good_s: float = 0.0
+
+    @classmethod
+    def bursts(cls, mean_bad_s: float, mean_good_s: float, loss_bad: float = 1.0) -> GilbertElliott:
+        """A time-based burst channel: outages of mean ``mean_bad_s`` s, gaps of mean ``mean_good_s`` s."""
+        if not (mean_bad_s > 0 and mean_good_s > 0):
+            raise SimulatorParameterError(
+                f"GilbertElliott.bursts: mean_bad_s = {mean_bad_s!r}, mean_good_s = {mean_good_s!r}: must be > 0")
+        return cls(0.0, 0.0, 0.0, loss_bad, float(mean_bad_s), float(mean_good_s))
+
+    @property
+    def time_based(self) -> bool:
+        return self.mean_bad_s > 0 and self.mean_good_s > 0
+
+    def p_bad_after(self, bad: bool, dt_s: float) -> float:
+        """Probability of the bad state ``dt_s`` after being in ``bad`` (time-based chain)."""
+        a, b = 1.0 / self.mean_good_s, 1.0 / self.mean_bad_s
+        pi_bad = a / (a + b)
+        return pi_bad + ((1.0 if bad else 0.0) - pi_bad) * math.exp(-(a + b) * max(dt_s, 0.0))
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
+            if name in ("mean_bad_s", "mean_good_s"):
+                if not (value >= 0 and math.isfinite(value)):
+                    raise SimulatorParameterError(f"GilbertElliott.{name} = {value!r}: must be >= 0")
+                continue
             if not 0.0 <= value <= 1.0:
                 raise SimulatorParameterError(f"GilbertElliott.{name} = {value!r}: need 0..1")
         if self.p_good_to_bad > 0 and self.p_bad_to_good == 0:
@@ -62,6 +93,9 @@ class GilbertElliott:
     @property
     def mean_loss(self) -> float:
         """Stationary frame-loss probability."""
+        if self.time_based:
+            pi_bad = self.mean_bad_s / (self.mean_bad_s + self.mean_good_s)
+            return (1 - pi_bad) * self.loss_good + pi_bad * self.loss_bad
         total = self.p_good_to_bad + self.p_bad_to_good
         if total == 0:
             return self.loss_good
@@ -91,6 +125,16 @@ class RadioParams:
         Listen before talk (queue until the channel is free) instead of colliding.
     max_backlog_s : float
         A frame is dropped when its station's queue already holds this much airtime.
+    dup_p : float
+        Probability that a delivered frame arrives a second time, ``dup_delay_s`` later.
+    dup_delay_s : float
+    reorder_p : float
+        Probability that a delivered frame is delayed by a uniform random time up to
+        ``reorder_delay_s`` (frames after it may arrive first).
+    reorder_delay_s : float
+    outages : tuple of (start_s, end_s)
+        Scheduled outages (a boat behind an island, a jammer): every frame whose airtime
+        overlaps one is lost (counted as ``dropped_burst``).
     """
 
     baud: float = 9600.0
@@ -101,17 +145,28 @@ class RadioParams:
     latency_s: float = 0.0
     csma: bool = False
     max_backlog_s: float = 5.0
+    dup_p: float = 0.0
+    dup_delay_s: float = 0.05
+    reorder_p: float = 0.0
+    reorder_delay_s: float = 0.5
+    outages: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not (self.baud > 0 and math.isfinite(self.baud)):
             raise SimulatorParameterError(f"RadioParams.baud = {self.baud!r}: must be > 0")
         if not self.bits_per_byte >= 8:
             raise SimulatorParameterError(f"RadioParams.bits_per_byte = {self.bits_per_byte!r}: must be >= 8")
-        for name in ("loss_p", "ber"):
+        for name in ("loss_p", "ber", "dup_p", "reorder_p"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise SimulatorParameterError(f"RadioParams.{name} = {getattr(self, name)!r}: need 0..1")
         if not self.latency_s >= 0:
             raise SimulatorParameterError(f"RadioParams.latency_s = {self.latency_s!r}: must be >= 0")
+        for iv in self.outages:
+            if not (len(iv) == 2 and iv[0] <= iv[1]):
+                raise SimulatorParameterError(f"RadioParams.outages: {iv!r}: need (start_s, end_s) with start <= end")
+        for name in ("dup_delay_s", "reorder_delay_s"):
+            if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
+                raise SimulatorParameterError(f"RadioParams.{name} = {getattr(self, name)!r}: must be >= 0")
         if not self.max_backlog_s > 0:
             raise SimulatorParameterError(f"RadioParams.max_backlog_s = {self.max_backlog_s!r}: must be > 0")
 
@@ -142,6 +197,8 @@ class RadioStats:
     bits_flipped: int = 0
     delivered: int = 0
     bytes_delivered: int = 0
+    duplicated: int = 0
+    reordered: int = 0
     per_side: dict[str, dict[str, int]] = field(
         default_factory=lambda: {s: {"sent": 0, "delivered": 0, "collided": 0} for s in SIDES})
 
@@ -212,6 +269,7 @@ class RadioChannel:
         self._last_t_s = -math.inf
         self._next_id = 0
         self._ge_bad = False
+        self._ge_t_s = -math.inf
         self._ready: list[Delivery] = []
         self._busy_buffer: list[tuple[float, float]] = []
         self._horizon_s = -math.inf  # frames ending by here are settled
@@ -302,9 +360,17 @@ class RadioChannel:
                 self.stats.per_side[tx.side]["collided"] += 1
                 continue
             rng = self._rng
+            if p.outages and any(a < tx.end_s and tx.start_s < b for a, b in p.outages):
+                self.stats.dropped_burst += 1
+                continue
             if p.burst is not None:
                 ge = p.burst
-                self._ge_bad = (rng.random() >= ge.p_bad_to_good) if self._ge_bad else (rng.random() < ge.p_good_to_bad)
+                if ge.time_based:
+                    dt = tx.end_s - self._ge_t_s if math.isfinite(self._ge_t_s) else math.inf
+                    self._ge_bad = bool(rng.random() < ge.p_bad_after(self._ge_bad, dt))
+                    self._ge_t_s = tx.end_s
+                else:
+                    self._ge_bad = (rng.random() >= ge.p_bad_to_good) if self._ge_bad else (rng.random() < ge.p_good_to_bad)
                 if rng.random() < (ge.loss_bad if self._ge_bad else ge.loss_good):
                     self.stats.dropped_burst += 1
                     continue
@@ -327,8 +393,15 @@ class RadioChannel:
             self.stats.delivered += 1
             self.stats.bytes_delivered += len(data)
             self.stats.per_side[tx.side]["delivered"] += 1
-            self._ready.append(Delivery(tx.end_s + p.latency_s, other_side(tx.side), tx.station,
-                                        data, corrupted, tx.tx_id))
+            t_arrive = tx.end_s + p.latency_s
+            if p.reorder_p > 0 and rng.random() < p.reorder_p:
+                t_arrive += float(rng.uniform(0.0, p.reorder_delay_s))
+                self.stats.reordered += 1
+            self._ready.append(Delivery(t_arrive, other_side(tx.side), tx.station, data, corrupted, tx.tx_id))
+            if p.dup_p > 0 and rng.random() < p.dup_p:
+                self.stats.duplicated += 1
+                self._ready.append(Delivery(t_arrive + p.dup_delay_s, other_side(tx.side), tx.station, data,
+                                            corrupted, tx.tx_id))
 
     def deliveries(self, until_t_s: float) -> list[Delivery]:
         """Frames that arrive by ``until_t_s``, in arrival order.

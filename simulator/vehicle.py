@@ -47,7 +47,8 @@ from dialect.messages import (
     WINDOW_NEW_PATH,
     split_batches,
 )
-from dialect.stream import Frame, FrameParser
+from dialect.signing import SignatureVerifier, unix_to_ticks
+from dialect.stream import REJECTED_KINDS, Frame, FrameParser
 from planner import GeoOrigin, PlannerError, VehicleLimits, plan_path, to_geodetic, to_local
 from simulator.dynamics import wrap_angle
 from simulator.errors import SimulatorParameterError, WindowError
@@ -376,11 +377,24 @@ class VehicleCore:
     compid : int
     datagram : bool
         Every ``receive`` holds whole frames (UDP); False for a byte stream (serial).
+    signing_keys : sequence of bytes, optional
+        32-byte MAVLink 2 signing keys (the fleet's and/or this boat's own). When given, every
+        frame the boat receives must be signed with one of them and carry a fresh timestamp
+        (GCS HEARTBEATs too, since they feed the failsafe); the others are dropped and counted
+        in ``stats`` as ``rejected_unsigned``, ``rejected_bad_signature``, ``rejected_replay``.
+        Without keys everything is accepted (stock clients).
+    sign_telemetry : bool
+        Sign what the boat sends with the first of ``signing_keys``.
+    signing_clock : callable, optional
+        Unix time (s) for the verifier's replay window and the telemetry timestamps (see
+        :class:`dialect.signing.SignatureVerifier`); None in a simulated-clock run.
     """
 
     def __init__(self, sysid: int, follower: PathFollower, origin: GeoOrigin,
                  config: VehicleConfig | None = None, *, boot_s: float = 0.0,
-                 compid: int = mav.MAV_COMP_ID_AUTOPILOT1, datagram: bool = True) -> None:
+                 compid: int = mav.MAV_COMP_ID_AUTOPILOT1, datagram: bool = True,
+                 signing_keys: list[bytes] | tuple[bytes, ...] | None = None, sign_telemetry: bool = False,
+                 signing_clock: Callable[[], float] | None = None) -> None:
         if not 1 <= sysid <= 254:
             raise SimulatorParameterError(f"sysid = {sysid!r}: need 1..254")
         self.sysid = int(sysid)
@@ -393,9 +407,19 @@ class VehicleCore:
         self._offset = np.zeros(2)  # reported frame = physics frame − offset
         self.origin_from_gcs = False
         self.boot_s = float(boot_s)
-        self._parser = FrameParser(datagram=datagram)
+        keys = tuple(signing_keys or ())
+        if sign_telemetry and not keys:
+            raise SimulatorParameterError("sign_telemetry = True: needs signing_keys")
+        self.verifier = SignatureVerifier(keys, clock=signing_clock) if keys else None
+        self._parser = FrameParser(datagram=datagram, verifier=self.verifier)
         self._mav = mav.MAVLink(None, self.sysid, self.compid)
         self._scratch = mav.MAVLink(None, self.sysid, self.compid)
+        self._signing_clock = signing_clock
+        self.sign_telemetry = bool(sign_telemetry)
+        if self.sign_telemetry:
+            for m in (self._mav, self._scratch):  # the scratch packer too: lengths include the signature
+                m.signing.secret_key = keys[0]
+                m.signing.sign_outgoing = True
         self._acks: deque[_Out] = deque()
         self._telem: deque[_Out] = deque()
         self._busy_until = -math.inf
@@ -434,7 +458,8 @@ class VehicleCore:
         self._init_params()
         # Statistics.
         self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0, "frames_in": 0,
-                      "bad_in": 0, "unsupported_commands": 0}
+                      "bad_in": 0, "unsupported_commands": 0, "rejected_unsigned": 0,
+                      "rejected_bad_signature": 0, "rejected_replay": 0}
         self.on_statustext: Callable[[str], None] | None = None
 
     # -- parameters ----------------------------------------------------------------------
@@ -525,7 +550,11 @@ class VehicleCore:
         """Bytes from the link (a datagram or a piece of a serial stream)."""
         for ev in self._parser.feed(data):
             if not isinstance(ev, Frame):
-                self.stats["bad_in"] += 1
+                if ev.kind in REJECTED_KINDS:
+                    if ev.sysid != self.sysid:  # not our own frames echoed by a shared medium
+                        self.stats[f"rejected_{ev.kind.value}"] += 1
+                else:
+                    self.stats["bad_in"] += 1
                 continue
             if ev.sysid == self.sysid:
                 continue  # our own frames echoed by a shared medium
@@ -638,6 +667,9 @@ class VehicleCore:
                 self._busy_until = slot_end
                 continue
             q.popleft()
+            if self.sign_telemetry and self._signing_clock is not None:
+                sig = self._mav.signing
+                sig.timestamp = max(sig.timestamp, unix_to_ticks(self._signing_clock()))
             frame = bytes(out.msg.pack(self._mav))
             self._mav.seq = (self._mav.seq + 1) % 256
             frames.append(frame)

@@ -53,12 +53,23 @@ class SimFleet:
     x0 : ndarray, shape (n_boats, 5), optional
         Initial true states ``[x_m, y_m, v_mps, θ_rad, ω_radps]`` (physics frame), instead
         of the placements above.
+    signing_key : bytes, optional
+        The fleet's 32-byte MAVLink 2 signing key: every boat then accepts only frames signed
+        with it (or with its own key from ``boat_keys``).
+    boat_keys : mapping of int to bytes, optional
+        Per-boat keys by system id; a boat with one requires its own key or the fleet's.
+    sign_telemetry : bool
+        Boats with a key sign what they send (with their own key if they have one).
+    signing_clock : callable, optional
+        Unix time (s) for the boats' replay windows and telemetry timestamps.
     """
 
     def __init__(self, n_boats: int, origin: GeoOrigin, *, mission: Mission | None = None,
                  sysid_base: int = 1, seed: int = 0, config: VehicleConfig | None = None,
                  guidance: GuidanceParams | None = None, sensors: SensorParams | None = None,
-                 datagram: bool = True, x0: np.ndarray | None = None) -> None:
+                 datagram: bool = True, x0: np.ndarray | None = None, signing_key: bytes | None = None,
+                 boat_keys: dict[int, bytes] | None = None, sign_telemetry: bool = False,
+                 signing_clock: Callable[[], float] | None = None) -> None:
         if n_boats < 1:
             raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
         if not (1 <= sysid_base and sysid_base + n_boats - 1 <= 254):
@@ -82,9 +93,13 @@ class SimFleet:
         self.fleet = Fleet(n_boats, x0=x0, sensors=sensors, guidance=guidance, seed=seed)
         self.origin = origin
         self.cores: list[VehicleCore] = []
+        boat_keys = dict(boat_keys or {})
         for i in range(n_boats):
-            core = VehicleCore(sysid_base + i, self.fleet.followers[i], origin, cfg,
-                               boot_s=self.fleet.t_s, datagram=datagram)
+            sysid = sysid_base + i
+            keys = [k for k in (boat_keys.get(sysid), signing_key) if k is not None]
+            core = VehicleCore(sysid, self.fleet.followers[i], origin, cfg,
+                               boot_s=self.fleet.t_s, datagram=datagram, signing_keys=keys or None,
+                               sign_telemetry=sign_telemetry and bool(keys), signing_clock=signing_clock)
             self.fleet.followers[i] = core.guidance  # the fleet's loop now runs through the vehicle
             core.state = self._state(i)
             self.cores.append(core)

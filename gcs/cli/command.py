@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
                         help="seconds to wait for the router and then for the reply (default 5)")
     parser.add_argument("--config", default=None, metavar="FILE", help="zenoh JSON5 config file")
+    parser.add_argument("--user", default=None, metavar="NAME",
+                        help="Zenoh account, when the GCS requires a login (consoles: a read-only account)")
+    parser.add_argument("--password-file", default=None, metavar="FILE", help="file holding the account's password")
     parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
                         help="zenoh config override, VALUE in JSON5 (repeatable)")
 
@@ -55,13 +58,15 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from gcs.bus import BusConfig, BusError, send_command
+    from gcs.bus import BusConfig, BusError, read_credentials, send_command
 
     try:
         payload = {"verb": args.verb, **parse_args_kv(args.arg)}
         if args.sysid is not None:
             payload["sysid"] = args.sysid
+        credentials = read_credentials(args.user, args.password_file) if args.user else None
         config = BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet,
+                                  credentials=credentials,
                                   connect_timeout_s=args.timeout, overrides=tuple(args.cfg),
                                   config_file=args.config)
         reply = send_command(config, None, payload, args.timeout)

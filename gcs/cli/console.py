@@ -45,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--stale-after", type=float, default=5.0, metavar="S",
                         help="mark a vessel stale when not heard from for S seconds (default 5)")
     parser.add_argument("--config", default=None, metavar="FILE", help="zenoh JSON5 config file")
+    parser.add_argument("--user", default=None, metavar="NAME",
+                        help="Zenoh account, when the GCS requires a login (consoles: a read-only account)")
+    parser.add_argument("--password-file", default=None, metavar="FILE", help="file holding the account's password")
     parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
                         help="zenoh config override, VALUE in JSON5 (repeatable), e.g. "
                              "'transport/unicast/lowlatency:true'")
@@ -62,14 +65,16 @@ def run(args: argparse.Namespace) -> int:
 
     import zenoh
 
-    from gcs.bus import KINDS, BusConfig, BusError, fleet_prefix
+    from gcs.bus import KINDS, BusConfig, BusError, fleet_prefix, read_credentials
     from gcs.console import FleetView
 
     if args.zenoh_log:
         zenoh.init_log_from_env_or(args.zenoh_log)
     try:
         overrides = tuple(args.cfg)
+        credentials = read_credentials(args.user, args.password_file) if args.user else None
         config = BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet,
+                                  credentials=credentials,
                                   connect_timeout_s=max(0.0, args.wait), overrides=overrides,
                                   config_file=args.config)
         conf = config.to_zenoh()

@@ -12,6 +12,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="gcs.toml (see gcs/config.py); flags override it")
     parser.add_argument("--link", action="append", metavar="URL",
                         help="MAVLink endpoint (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEV:BAUD); repeatable")
+    parser.add_argument("--standard-link", action="append", metavar="URL",
+                        help="a link of stock MAVLink boats, driven through MAVSDK (e.g. udpin:0.0.0.0:14560); "
+                             "added to the others, repeatable")
     parser.add_argument("--fleet", help="fleet name (Zenoh key prefix oceano/<fleet>)")
     parser.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT",
                         help="embedded router endpoint (default tcp/127.0.0.1:7447)")
@@ -23,6 +26,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mavlink-out", metavar="URL", help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551")
     parser.add_argument("--tlog", metavar="FILE", help="write every received frame here")
     parser.add_argument("--states-out", metavar="FILE", help="append every published state as a JSON line")
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="sign every uplink frame with this MAVLink 2 key (oceano keys create FILE)")
+    parser.add_argument("--zenoh-users", metavar="FILE",
+                        help="user:password lines: every Zenoh session must log in; consoles read, only "
+                             "operators command")
+    parser.add_argument("--zenoh-operator", action="append", metavar="NAME",
+                        help="an account of --zenoh-users that may send commands (default: operator)")
     parser.add_argument("--state-db", metavar="FILE",
                         help="SQLite file of missions and uplink progress: a restart resumes from it")
     parser.add_argument("--mission", action="append", default=[], metavar="SYSID:FILE",
@@ -53,6 +63,13 @@ def build_config(args: argparse.Namespace):
                 raise ConfigError(f"--link: {exc}") from exc
             links.append(LinkConfig(url))
         cfg = replace(cfg, links=tuple(links))
+    if args.standard_link:
+        for url in args.standard_link:
+            try:
+                parse_url(url)
+            except LinkUrlError as exc:
+                raise ConfigError(f"--standard-link: {exc}") from exc
+        cfg = replace(cfg, links=cfg.links + tuple(LinkConfig(u, "standard") for u in args.standard_link))
     if args.fleet:
         cfg = replace(cfg, fleet=args.fleet)
     z = cfg.zenoh
@@ -65,6 +82,19 @@ def build_config(args: argparse.Namespace):
     if args.cfg:
         z = replace(z, overrides=tuple(args.cfg))
     cfg = replace(cfg, zenoh=z)
+    if args.zenoh_users:
+        z = replace(z, users_file=args.zenoh_users)
+    if args.zenoh_operator:
+        z = replace(z, operators=tuple(args.zenoh_operator))
+    cfg = replace(cfg, zenoh=z)
+    if args.signing_key:
+        from dialect.signing import SigningKeyError, load_key
+
+        try:
+            load_key(args.signing_key)
+        except (SigningKeyError, OSError) as exc:
+            raise ConfigError(f"--signing-key {args.signing_key}: {exc}") from exc
+        cfg = replace(cfg, signing_key=args.signing_key)
     for name in ("mavlink_out", "tlog", "states_out", "state_db"):
         if getattr(args, name):
             cfg = replace(cfg, **{name: getattr(args, name)})
@@ -124,11 +154,13 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
         from gcs.bus import BusConfig, FleetBus
 
         bus_cm = FleetBus(BusConfig(fleet=cfg.fleet, mode=cfg.zenoh.mode, listen=cfg.zenoh.listen,
+                                    users_file=cfg.zenoh.users_file, operators=cfg.zenoh.operators,
                                     connect=cfg.zenoh.connect, overrides=cfg.zenoh.overrides))
     try:
         with bus_cm as bus:
             t0 = time.monotonic()
-            service = GcsService(cfg, bus=bus, clock=lambda: t0 + (time.monotonic() - t0) * time_scale)
+            service = GcsService(cfg, bus=bus, clock=lambda: t0 + (time.monotonic() - t0) * time_scale,
+                                 time_scale=time_scale)
             await service.run(stop)
     except GcsError as exc:
         print(f"oceano gcs: {exc}", file=sys.stderr)

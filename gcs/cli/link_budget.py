@@ -22,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from dialect.budget import LinkParams, format_table, measure, to_json
+    from dialect.budget import LinkParams, format_table, measure, standard_boats, to_json
     from dialect.errors import DialectRangeError
 
     try:
@@ -32,8 +32,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano link-budget: {exc}", file=sys.stderr)
         return 2
     budgets = measure(params)
+    boats = standard_boats(params)
     if args.json:
-        print(json.dumps(to_json(params, budgets), indent=2))
+        # Whole stock boats are a separate table: their rates are the streams', not --rate.
+        out = to_json(params, budgets)
+        out["standard_boats"] = to_json(params, boats)["encodings"]
+        print(json.dumps(out, indent=2))
     else:
-        print(format_table(params, budgets))
+        print(format_table(params, budgets + boats))
     return 0

@@ -14,6 +14,15 @@ All times are simulated seconds (the boat's 1 Hz heartbeat, sample rates, airtim
 on the same scaled clock (``oceano gcs --time-scale X``). A stock ground station beats and
 times out in wall seconds: at ``--speed X`` give it ``--gcs-timeout 5X``. The one exception
 is the mission item re-request timeout, kept at 1.5 wall seconds for such clients.
+
+Signing (MAVLink 2): ``--signing-key FILE`` (made with ``oceano keys create FILE``) makes every
+boat accept only frames signed with that fleet key and with a fresh timestamp; unsigned,
+wrongly signed and replayed frames are dropped and counted (``rejected_unsigned``,
+``rejected_bad_signature``, ``rejected_replay`` in the exit summary). ``--signing-key-dir DIR``
+gives boat ``N`` its own key from ``DIR/N.key`` (accepted beside the fleet key when both are
+given; a boat without a file there keeps the fleet key). ``--sign-telemetry`` signs what the
+boats send too (the GCS accepts unsigned telemetry by default). Without a key the boats accept
+everything, as stock clients (MAVSDK, QGC without signing) expect.
 """
 
 from __future__ import annotations
@@ -49,6 +58,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="GCS heartbeat failsafe timeout, simulated seconds (default 5)")
     parser.add_argument("--baud", type=float, default=9600.0,
                         help="radio baud rate for the boats' airtime pacing (default 9600)")
+    parser.add_argument("--signing-key", default=None, metavar="FILE",
+                        help="fleet MAVLink 2 signing key (oceano keys create): boats accept signed uplink only")
+    parser.add_argument("--signing-key-dir", default=None, metavar="DIR",
+                        help="per-boat keys: boat N uses DIR/N.key (besides the fleet key, if given)")
+    parser.add_argument("--sign-telemetry", action="store_true",
+                        help="boats also sign their telemetry (needs a key)")
 
 
 def _origin(text: str):
@@ -61,11 +76,36 @@ def _origin(text: str):
     return GeoOrigin(lat, lon)
 
 
+def _keys(args: argparse.Namespace):
+    """The fleet key and the per-boat keys the options name (raises ValueError subclasses)."""
+    from pathlib import Path
+
+    from dialect.signing import load_key
+
+    fleet = load_key(args.signing_key) if args.signing_key else None
+    boats: dict[int, bytes] = {}
+    if args.signing_key_dir:
+        d = Path(args.signing_key_dir)
+        if not d.is_dir():
+            raise ValueError(f"--signing-key-dir {d}: not a directory")
+        for k in range(args.boats):
+            f = d / f"{args.sysid_base + k}.key"
+            if f.exists():
+                boats[args.sysid_base + k] = load_key(f)
+        if not boats and fleet is None:
+            raise ValueError(f"--signing-key-dir {d}: no <sysid>.key file for boats "
+                             f"{args.sysid_base}..{args.sysid_base + args.boats - 1}")
+    if args.sign_telemetry and fleet is None and not boats:
+        raise ValueError("--sign-telemetry: needs --signing-key or --signing-key-dir")
+    return fleet, boats
+
+
 def run(args: argparse.Namespace) -> int:
     import asyncio
     import json
     import signal
     import sys
+    import time
 
     from gcs.errors import GcsError
     from planner import PlannerError, bundled_mission_path, load_mission
@@ -88,11 +128,13 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--gcs-timeout {args.gcs_timeout!r}: must be > 0")
         # Clients time out in wall seconds; the boat's mission re-requests are simulated
         # seconds, so they are stretched by the speed factor to stay at 1.5 wall seconds.
+        fleet_key, boat_keys = _keys(args)
         config = VehicleConfig(baud=args.baud, standard_only=args.standard_only,
                                mission_item_timeout_s=1.5 * max(1.0, args.speed))
         sim = SimFleet(args.boats, origin, mission=mission, sysid_base=args.sysid_base, seed=args.seed,
                        config=config, guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
-                       datagram=not args.gcs.startswith("serial"))
+                       datagram=not args.gcs.startswith("serial"), signing_key=fleet_key,
+                       boat_keys=boat_keys, sign_telemetry=args.sign_telemetry, signing_clock=time.time)
     except (PlannerError, SimulatorError, ValueError) as exc:
         print(f"oceano sim: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,244 @@
+"""MAVLink 2 message signing: key files and a sans-IO signature verifier.
+
+A signing key is a 32-byte secret shared by the GCS and its boats. On disk it is one line of
+64 lowercase hexadecimal characters (and a newline) in a file only its owner may read
+(mode 0600): :func:`create_key_file` writes one, :func:`load_key` reads one back (and refuses
+a file that group or others can read), :func:`fingerprint` names a key without revealing it.
+
+:class:`SignatureVerifier` classifies a CRC-valid frame exactly as the MAVLink 2 signing
+specification (and pymavlink's ``MAVLink.check_signature``) does: the 13-byte signature block
+is ``link_id`` (1 byte), ``timestamp`` (6 bytes, little-endian, units of 10 µs since
+2015-01-01 00:00 UTC) and the first 6 bytes of ``sha256(secret_key + frame[:-6])``, where
+``frame[:-6]`` is header, payload, CRC, link id and timestamp. A frame is accepted when some
+key gives its signature and its timestamp is newer than the last one accepted on its stream
+``(link_id, sysid, compid)``; a stream seen for the first time may start at most
+``replay_window_s`` behind the newest timestamp accepted so far (or behind the clock, when one
+is given). Unlike pymavlink, the stream's timestamp only advances once the signature checked
+out, so a forged frame with a future timestamp cannot lock the genuine sender out.
+:class:`dialect.stream.FrameParser` takes a verifier and reports what it rejects as
+``BadKind.UNSIGNED``, ``BAD_SIGNATURE`` or ``REPLAY``.
+"""
+
+from __future__ import annotations
+
+import enum
+import hashlib
+import hmac
+import os
+import secrets
+import stat
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+
+from .errors import DialectError
+
+KEY_LEN = 32
+SIGNATURE_BLOCK_LEN = 13
+#: 2015-01-01T00:00:00Z as a Unix time (s): the epoch of signing timestamps.
+SIGNING_EPOCH_UNIX_S = 1420070400
+TICKS_PER_S = 100_000  # one tick is 10 µs
+
+
+class SigningKeyError(DialectError, ValueError):
+    """A key file that cannot be used: names the file and what is wrong with it."""
+
+
+class Verdict(enum.Enum):
+    """How a verifier judged one frame."""
+
+    SIGNED = "signed"  # signature good, timestamp fresh: accepted
+    UNSIGNED_ACCEPTED = "unsigned_accepted"  # no signature, and unsigned frames are allowed
+    UNSIGNED = "unsigned"  # rejected: no signature
+    BAD_SIGNATURE = "bad_signature"  # rejected: no configured key gives this signature
+    REPLAY = "replay"  # rejected: timestamp not newer than its stream's, or too old
+
+    @property
+    def accepted(self) -> bool:
+        return self in (Verdict.SIGNED, Verdict.UNSIGNED_ACCEPTED)
+
+
+def unix_to_ticks(t_unix_s: float) -> int:
+    """A Unix time (s) as a signing timestamp (10 µs ticks since 2015-01-01 UTC)."""
+    return max(0, int((t_unix_s - SIGNING_EPOCH_UNIX_S) * TICKS_PER_S))
+
+
+def ticks_to_unix(ticks: int) -> float:
+    """A signing timestamp back to Unix time (s)."""
+    return ticks / TICKS_PER_S + SIGNING_EPOCH_UNIX_S
+
+
+def _check_key(key: bytes, what: str = "key") -> bytes:
+    if not isinstance(key, (bytes, bytearray)) or len(key) != KEY_LEN:
+        n = len(key) if isinstance(key, (bytes, bytearray)) else type(key).__name__
+        raise SigningKeyError(f"{what}: {n} bytes, need {KEY_LEN}")
+    return bytes(key)
+
+
+def fingerprint(key: bytes) -> str:
+    """A short, non-secret name of ``key``: 16 hex chars of ``sha256("oceano-key-id" + key)``.
+
+    The domain prefix makes it differ from any signature prefix; 64 bits suffice to tell a
+    fleet's keys apart and reveal nothing usable about the key.
+    """
+    digest = hashlib.sha256(b"oceano-key-id\0" + _check_key(key)).hexdigest()[:16]
+    return ":".join(digest[i:i + 4] for i in range(0, 16, 4))
+
+
+def create_key_file(path: str | os.PathLike, *, force: bool = False) -> bytes:
+    """Write a new random key to ``path`` (mode 0600) and return it.
+
+    Raises
+    ------
+    SigningKeyError
+        When ``path`` exists and ``force`` is False.
+    """
+    p = Path(path)
+    key = secrets.token_bytes(KEY_LEN)
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL
+    if force and p.exists():
+        # Replace atomically, so the old key never sits half-overwritten with loose permissions.
+        tmp = p.with_name(f".{p.name}.{secrets.token_hex(4)}.tmp")
+        fd = os.open(tmp, flags, 0o600)
+        try:
+            with os.fdopen(fd, "w", encoding="ascii") as fh:
+                fh.write(key.hex() + "\n")
+            os.chmod(tmp, 0o600)
+            os.replace(tmp, p)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        return key
+    try:
+        fd = os.open(p, flags, 0o600)
+    except FileExistsError:
+        raise SigningKeyError(f"{p}: exists; refusing to overwrite a key (use --force)") from None
+    with os.fdopen(fd, "w", encoding="ascii") as fh:
+        fh.write(key.hex() + "\n")
+    os.chmod(p, 0o600)  # the umask may have narrowed it further; never wider
+    return key
+
+
+def load_key(path: str | os.PathLike, *, check_mode: bool = True) -> bytes:
+    """Read a key file (one line of 64 hex characters).
+
+    Raises
+    ------
+    SigningKeyError
+        When the file is missing, readable by group or others (with ``check_mode``), or not
+        exactly 64 hex characters (surrounding whitespace aside).
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+        text = p.read_text(encoding="ascii")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SigningKeyError(f"{p}: cannot read the key file ({exc})") from None
+    if check_mode and os.name == "posix" and st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
+        raise SigningKeyError(f"{p}: mode {stat.S_IMODE(st.st_mode):04o}, a key file must be 0600 "
+                              f"(chmod 600 {p.name})")
+    hexkey = text.strip()
+    if len(hexkey) != 2 * KEY_LEN:
+        raise SigningKeyError(f"{p}: {len(hexkey)} characters, need {2 * KEY_LEN} hex characters on one line")
+    try:
+        return bytes.fromhex(hexkey)
+    except ValueError:
+        raise SigningKeyError(f"{p}: not hexadecimal; need {2 * KEY_LEN} hex characters on one line") from None
+
+
+def signature_fields(raw: bytes) -> tuple[int, int]:
+    """``(link_id, timestamp)`` of a signed MAVLink 2 frame's signature block."""
+    block = raw[-SIGNATURE_BLOCK_LEN:]
+    return block[0], int.from_bytes(block[1:7], "little")
+
+
+def compute_signature(key: bytes, raw_without_sig: bytes) -> bytes:
+    """The 6-byte signature of a frame, given its bytes up to and including the timestamp."""
+    return hashlib.sha256(key + raw_without_sig).digest()[:6]
+
+
+KeySpec = bytes | Iterable[bytes] | Mapping[int | None, "bytes | Iterable[bytes]"]
+
+
+def _key_list(spec) -> tuple[bytes, ...]:
+    if isinstance(spec, (bytes, bytearray)):
+        return (_check_key(spec),)
+    return tuple(_check_key(k) for k in spec)
+
+
+class SignatureVerifier:
+    """Checks MAVLink 2 signatures and timestamps of incoming frames (sans-IO, never raises).
+
+    Parameters
+    ----------
+    keys : bytes, iterable of bytes, or mapping
+        One 32-byte key, several (any may sign), or ``{sysid: key or keys}`` for keys per
+        source system, where the entry ``None`` holds the keys for any other source.
+    accept_unsigned : bool
+        Pass unsigned frames (verdict ``UNSIGNED_ACCEPTED``) instead of rejecting them;
+        signed frames are still checked.
+    replay_window_s : float
+        How far behind the newest accepted timestamp a new stream may start (s). 60 s, as
+        pymavlink.
+    allow_unsigned_msgids : iterable of int
+        Message ids passed unsigned even when ``accept_unsigned`` is False (e.g. a radio
+        modem's own RADIO_STATUS).
+    clock : callable, optional
+        Returns the Unix time (s); when given, "newest" is at least the clock's, so a
+        verifier that just started still refuses frames recorded more than the window ago.
+    """
+
+    def __init__(self, keys: KeySpec, *, accept_unsigned: bool = False, replay_window_s: float = 60.0,
+                 allow_unsigned_msgids: Iterable[int] = (), clock: Callable[[], float] | None = None) -> None:
+        if isinstance(keys, Mapping):
+            self._keys = {k: _key_list(v) for k, v in keys.items()}
+        else:
+            self._keys = {None: _key_list(keys)}
+        if not any(self._keys.values()):
+            raise SigningKeyError("keys: no key given")
+        if not replay_window_s >= 0:
+            raise ValueError(f"replay_window_s = {replay_window_s!r}: must be >= 0")
+        self.accept_unsigned = bool(accept_unsigned)
+        self.window_ticks = int(replay_window_s * TICKS_PER_S)
+        self.allow_unsigned_msgids = frozenset(allow_unsigned_msgids)
+        self.clock = clock
+        self.newest = 0  # newest timestamp accepted (ticks)
+        self.streams: dict[tuple[int, int, int], int] = {}  # (link_id, sysid, compid) → last timestamp
+        self.counts = {v.value: 0 for v in Verdict}
+
+    def keys_for(self, sysid: int) -> tuple[bytes, ...]:
+        """The keys that may sign frames from ``sysid``."""
+        return self._keys.get(sysid) or self._keys.get(None, ())
+
+    def check(self, raw: bytes, sysid: int, compid: int, msgid: int, signed: bool) -> Verdict:
+        """Judge one CRC-valid frame ``raw``; updates the stream's timestamp when accepted."""
+        verdict = self._check(raw, sysid, compid, msgid, signed)
+        self.counts[verdict.value] += 1
+        return verdict
+
+    def _check(self, raw: bytes, sysid: int, compid: int, msgid: int, signed: bool) -> Verdict:
+        if not signed or len(raw) < SIGNATURE_BLOCK_LEN + 12:
+            if self.accept_unsigned or msgid in self.allow_unsigned_msgids:
+                return Verdict.UNSIGNED_ACCEPTED
+            return Verdict.UNSIGNED
+        link_id, timestamp = signature_fields(raw)
+        sig, body = raw[-6:], raw[:-6]
+        if not any(hmac.compare_digest(compute_signature(k, body), sig) for k in self.keys_for(sysid)):
+            return Verdict.BAD_SIGNATURE
+        stream = (link_id, sysid, compid)
+        last = self.streams.get(stream)
+        if last is not None:
+            if timestamp <= last:
+                return Verdict.REPLAY
+        else:
+            newest = self.newest
+            if self.clock is not None:
+                newest = max(newest, unix_to_ticks(self.clock()))
+            if timestamp + self.window_ticks < newest:
+                return Verdict.REPLAY
+        self.streams[stream] = timestamp
+        self.newest = max(self.newest, timestamp)
+        return Verdict.SIGNED
+
+
+__all__ = ["KEY_LEN", "SigningKeyError", "SignatureVerifier", "Verdict", "compute_signature", "create_key_file",
+           "fingerprint", "load_key", "signature_fields", "ticks_to_unix", "unix_to_ticks"]

@@ -1,0 +1,81 @@
+"""Real processes with one fleet key: the GCS signs its uplink, the boat refuses anything else."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from gcs.demo import free_tcp_port, free_udp_port
+
+pytestmark = pytest.mark.e2e
+PY = [sys.executable, "-m", "gcs.cli"]
+MISSION = """
+[origin]
+lat_deg = 57.0525
+lon_deg = 9.9270
+[[waypoint]]
+x_m = 0.0
+y_m = 0.0
+[[waypoint]]
+x_m = 80.0
+y_m = 0.0
+"""
+
+
+def _last_state(path: Path) -> dict:
+    last = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            if '"oceano.state/1"' in line:
+                try:
+                    last = json.loads(line)
+                except json.JSONDecodeError:
+                    pass
+    return last
+
+
+def _run(tmp: Path, gcs_key: Path | None, boat_key: Path, seconds: float) -> tuple[dict, dict]:
+    mission = tmp / "m.toml"
+    mission.write_text(MISSION)
+    port = free_udp_port()
+    states = tmp / f"states-{gcs_key is not None}.jsonl"
+    gcs_args = PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
+                     f"tcp/127.0.0.1:{free_tcp_port()}", "--states-out", str(states), "--time-scale", "10",
+                     "--mission", f"1:{mission}"]
+    if gcs_key is not None:
+        gcs_args += ["--signing-key", str(gcs_key)]
+    gcs = subprocess.Popen(gcs_args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
+                                 "--signing-key", str(boat_key)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                           text=True)
+    try:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if _last_state(states).get("mission", {}).get("finished"):
+                break
+            time.sleep(0.3)
+    finally:
+        gcs.send_signal(signal.SIGINT)
+        sim.send_signal(signal.SIGINT)
+        out, _ = sim.communicate(timeout=30)
+        gcs.wait(30)
+    summary = json.loads(out.strip().splitlines()[-1])
+    return _last_state(states), summary["boats"][0]
+
+
+def test_signed_uplink_flies_the_mission_and_unsigned_is_refused(tmp_path: Path) -> None:
+    key = tmp_path / "fleet.key"
+    created = subprocess.run(PY + ["keys", "create", str(key)], capture_output=True, text=True, timeout=60)
+    assert created.returncode == 0 and (key.stat().st_mode & 0o077) == 0
+    state, boat = _run(tmp_path, key, key, 60)
+    assert state["mission"]["finished"] and boat["rejected_unsigned"] == 0
+    # The same GCS without the key: the boat hears it but takes none of its commands.
+    state, boat = _run(tmp_path, None, key, 8)
+    assert boat["rejected_unsigned"] > 0
+    assert not state.get("armed") and state.get("mission", {}).get("current_index", 0) == 0
