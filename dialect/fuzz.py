@@ -13,7 +13,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from ._generated import oceano as mav
-from .messages import Valid, VesselSample
+from .messages import VesselSample
 from .stream import Encoder
 
 _IDS = np.array(sorted(mav.mavlink_map))

@@ -30,14 +30,14 @@ from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.errors import DialectError
 from dialect.stream import BadFrame, Encoder, Frame, FrameParser
-from planner import GeoOrigin, VehicleLimits, load_mission, plan_mission, plan_path
+from planner import GeoOrigin, VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
 from .errors import GcsError
 from .fusion import FusedState, Fusion
 from .linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from .registry import DuplicateSysid, Registry, VesselFound, VesselLost
-from .uplink import CommandUplink, PathUplink, UplinkFailed, UplinkTiming
+from .uplink import CommandUplink, PathUplink, UplinkTiming
 
 SCHEMA_STATE = "oceano.state/1"
 SCHEMA_PATH = "oceano.path/1"

@@ -15,7 +15,7 @@ from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import BusConfig, FleetBus
-from gcs.config import GcsConfig, LinkConfig, ZenohConfig
+from gcs.config import GcsConfig, LinkConfig
 from gcs.replay import replay_states
 from gcs.service import GcsService
 
