@@ -4,9 +4,8 @@ Figures live in a registry (:data:`FIGURES`, name → (help, add_arguments, run)
 can be added next to ``fig4``. ``fig4`` is the paper's Fig. 4: absolute position error
 over time of the masked Kalman filter for three cases — all packets; 5 % of packets lost
 and fed to the filter as zeros (no mask); 5 % lost and masked — plus the RMSE of each.
-The trajectory comes from a small generator in this module (eq. 19 dynamics with the
-project's sensor noise, 5 Hz with jittered timestamps); it will be replaced by the SITL
-boat. As in the paper, the filter has no innovation gate here (with the default gate the
+The run is the SITL boat (simulator/) sailing the Limfjord demo mission with its own 5 Hz
+sensors; the truth is its physics state. As in the paper, the filter has no innovation gate here (with the default gate the
 zeros would be rejected).
 """
 
@@ -24,49 +23,31 @@ _CASES = ("all_packets", "lost_as_zeros", "lost_masked")
 
 
 def _trajectory(duration_s: float, seed: int):
-    """Eq. (19) boat under speed/heading control with a sawtooth heading reference."""
+    """The SITL boat sailing the Limfjord demo mission: its true track and its sensor readings.
+
+    Returns ``t_s (K,)``, ``truth (K, 2)`` (local ENU m) and ``z (K, 8)`` in the estimator's
+    order ``[x, vx, ax_body, y, vy, ay_body, heading, yaw_rate]``, from the boat's own 5 Hz
+    sensors (GNSS, IMU, compass, gyro, with their noise). Readings a sensor did not deliver are
+    NaN; the figure's cases only differ in which frames the link lost.
+    """
     import numpy as np
 
-    k_v, k_w, alpha_max = 0.5, 1.0, 0.1
-    sigma = np.array([0.5, 0.05, 0.05, 0.5, 0.05, 0.05, 0.02, 0.005])
-    rng = np.random.default_rng(seed)
-    ts, n_sub = 0.2, 8
-    K = int(duration_s / ts)
-    t = np.arange(1, K + 1) * ts + rng.uniform(-0.01, 0.01, K)
-    s = np.array([0.0, 0.0, 2.0, 0.0, 0.0])  # x, y, v, θ, ω
-    tc = 0.0
-    truth = np.empty((K, 2))
-    z = np.empty((K, 8))
+    from planner import bundled_mission_path, load_mission
+    from simulator.vehicle_io import SimFleet
 
-    def control(s, tc):
-        th_ref = math.radians(60.0) * (2.0 * ((tc / 60.0) % 1.0) - 1.0)
-        e = math.atan2(math.sin(th_ref - s[3]), math.cos(th_ref - s[3]))
-        vdot = min(0.3, max(-0.3, 2.0 - s[2]))
-        wdot = min(alpha_max, max(-alpha_max, 0.04 * e - 0.4 * s[4]))
-        # thrust u/m = vdot + k_v v and torque τ/I = wdot + k_w ω realise eq. (19)
-        return vdot, wdot
-
-    def f(s, vdot, wdot):
-        return np.array([s[2] * math.cos(s[3]), s[2] * math.sin(s[3]), vdot, s[4], wdot])
-
-    _ = (k_v, k_w)
-    for k in range(K):
-        h = (t[k] - tc) / n_sub
-        for _i in range(n_sub):
-            vdot, wdot = control(s, tc)
-            k1 = f(s, vdot, wdot)
-            k2 = f(s + 0.5 * h * k1, vdot, wdot)
-            k3 = f(s + 0.5 * h * k2, vdot, wdot)
-            k4 = f(s + h * k3, vdot, wdot)
-            s = s + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            tc += h
-        vdot, _w = control(s, tc)
-        v, th, w = s[2], s[3], s[4]
-        truth[k] = s[:2]
-        z[k] = [s[0], v * math.cos(th), vdot, s[1], v * math.sin(th), v * w, th, w]
-    z += rng.normal(size=z.shape) * sigma
-    z[:, 6] = math.pi - np.remainder(math.pi - z[:, 6], 2 * math.pi)
-    return t, truth, z
+    mission = load_mission(bundled_mission_path())
+    sim = SimFleet(1, mission.origin, mission=mission, seed=seed)
+    order = [0, 2, 4, 1, 3, 5, 6, 7]  # dialect order -> estimator order
+    ts, truth, z = [], [], []
+    while sim.fleet.t_s < duration_s:
+        x_true = sim.fleet.x[0, :2].copy()
+        t = sim.fleet.t_s
+        readings = sim.fleet.step()
+        r = readings.values[0][order]
+        ts.append(t)
+        truth.append(x_true)
+        z.append(r)
+    return np.array(ts), np.array(truth), np.array(z)
 
 
 def fig4_data(duration_s: float = 300.0, seed: int = 0, loss: float = 0.05, model: str = "paper"):
@@ -94,8 +75,9 @@ def fig4_data(duration_s: float = 300.0, seed: int = 0, loss: float = 0.05, mode
         filt = VesselFilter(cfg)
         err = np.empty(t.size)
         for k in range(t.size):
+            valid = np.isfinite(z[k])  # a sensor without a reading is masked in every case
             if case == "all_packets" or not lost[k]:
-                m = Measurement(t[k], z[k], ones)
+                m = Measurement(t[k], np.where(valid, z[k], 0.0), valid)
             elif case == "lost_as_zeros":
                 m = Measurement(t[k], np.zeros(8), ones)
             else:
