@@ -141,8 +141,9 @@ ARDUPILOT_STREAM_HZ = (("GLOBAL_POSITION_INT", 4.0), ("ATTITUDE", 4.0), ("VFR_HU
                        ("SYS_STATUS", 1.0), ("MISSION_CURRENT", 1.0))
 #: What the GCS sets with SET_MESSAGE_INTERVAL on a standard boat (:mod:`gcs.standard`), Hz; 0 = off.
 #: Fusion needs position, velocity and heading (GLOBAL_POSITION_INT, ATTITUDE); progress needs
-#: MISSION_CURRENT; the rest is what a console shows and can come slowly.
-REDUCED_STREAM_HZ = (("GLOBAL_POSITION_INT", 2.0), ("ATTITUDE", 2.0), ("VFR_HUD", 0.0), ("GPS_RAW_INT", 0.0),
+#: MISSION_CURRENT; GPS_RAW_INT (the receiver's own fix, for fix quality and a raw-GNSS check) and
+#: the rest are what a console shows and can come slowly.
+REDUCED_STREAM_HZ = (("GLOBAL_POSITION_INT", 2.0), ("ATTITUDE", 2.0), ("VFR_HUD", 0.0), ("GPS_RAW_INT", 0.5),
                      ("SYS_STATUS", 0.2), ("MISSION_CURRENT", 1.0))
 
 

@@ -295,13 +295,14 @@ def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
                 "y_m": np.array([r[2] for r in v])} for k, v in rows.items()}
 
 
-def load_standard_samples(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """Positions standard boats reported (``oceano.sample/1`` lines of states.jsonl): t_s, x_m, y_m."""
+def load_standard_samples(path: Path, schema: str = "oceano.gnss/1") -> dict[int, dict[str, np.ndarray]]:
+    """What standard boats sent, from states.jsonl: their receivers' raw fixes (``oceano.gnss/1``,
+    from GPS_RAW_INT) by default, or the positions they reported (``oceano.sample/1``)."""
     rows: dict[int, list[tuple[float, float, float]]] = {}
     if not path.exists():
         return {}
     for line in path.read_text().splitlines():
-        if '"oceano.sample/1"' not in line:
+        if f'"{schema}"' not in line:
             continue
         p = json.loads(line)
         if p["x_m"] is not None and p["y_m"] is not None and math.isfinite(p["x_m"]):
@@ -346,6 +347,7 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
     out: dict = {"boats": {}, "config": {"boats": cfg.boats, "standard_boats": cfg.standard_boats, "loss": cfg.loss,
                                          "speed": cfg.speed, "seed": cfg.seed}}
     states, truth, gnss = _load_run(cfg)
+    reported = load_standard_samples(cfg.out / "states.jsonl", "oceano.sample/1")
     paths = load_paths(cfg.out / "states.jsonl")
     gcs_summary = {}
     if (cfg.out / "gcs_summary.json").exists():
@@ -367,10 +369,11 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
             tx = np.interp(s["t_s"], tr["t_s"], tr["x_m"])
             ty = np.interp(s["t_s"], tr["t_s"], tr["y_m"])
             b["fused_rmse_m"] = _rmse(np.hypot(s["x_m"] - tx, s["y_m"] - ty))
-            g = gnss.get(sysid)
-            if g is not None and len(g["t_s"]):
-                gx, gy = np.interp(g["t_s"], tr["t_s"], tr["x_m"]), np.interp(g["t_s"], tr["t_s"], tr["y_m"])
-                b["gnss_rmse_m"] = _rmse(np.hypot(g["x_m"] - gx, g["y_m"] - gy))
+            for key, source in (("gnss_rmse_m", gnss), ("reported_rmse_m", reported)):
+                g = source.get(sysid)
+                if g is not None and len(g["t_s"]):
+                    gx, gy = np.interp(g["t_s"], tr["t_s"], tr["x_m"]), np.interp(g["t_s"], tr["t_s"], tr["y_m"])
+                    b[key] = _rmse(np.hypot(g["x_m"] - gx, g["y_m"] - gy))
             path = paths.get(sysid)
             if path is not None:
                 xte = cross_track(tr["x_m"], tr["y_m"], path["x_m"], path["y_m"])
@@ -404,7 +407,8 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
 
 
 def _load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
-    """States, truth and raw positions of every boat (standard boats: what they reported)."""
+    """States, truth and raw GNSS of every boat (oceano boats: from the tlog; standard boats: the
+    receiver fixes of their GPS_RAW_INT)."""
     states = load_states(cfg.out / "states.jsonl") if (cfg.out / "states.jsonl").exists() else {}
     truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
     if (cfg.out / "truth_std.npz").exists():

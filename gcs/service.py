@@ -130,11 +130,19 @@ class GcsService:
                       notice=lambda level, text, sysid: self._execute([Notice(level, text, sysid)]),
                       clock=self.clock, origin=self.config.origin, rates_hz=self.core.standard_rates_hz,
                       # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
-                      bytes_per_s=self.config.baud / 10 * self.time_scale, ops=self._standard_ops)
+                      bytes_per_s=self.config.baud / 10 * self.time_scale, ops=self._standard_ops,
+                      raw_fix=self._on_raw_fix)
         link = StandardLink(name, url, io)
         self.standard_links[name] = link
         self._standard_tasks.append(asyncio.ensure_future(link.run()))
         log.info("link %s: %s (standard, MAVSDK)", name, url)
+
+    def _on_raw_fix(self, sysid: int, t_s: float, x_m: float, y_m: float) -> None:
+        """A stock boat's receiver fix (GPS_RAW_INT): recorded for the fused-vs-raw check only."""
+        if self._states_out is not None:
+            self._states_out.write(json.dumps({"schema": "oceano.gnss/1", "sysid": sysid, "t_s": round(t_s, 3),
+                                               "x_m": round(x_m, 3), "y_m": round(y_m, 3)},
+                                              separators=(",", ":")) + "\n")
 
     def _standard_mission(self, sysid: int):
         v = self.core.vessels.get(sysid)

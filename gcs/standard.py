@@ -386,6 +386,7 @@ class VesselIO:
     rates_hz: tuple[tuple[str, float], ...]
     bytes_per_s: float = 960.0
     ops: dict[int, asyncio.Queue] = field(default_factory=dict)
+    raw_fix: Callable[[int, float, float, float], None] | None = None  # sysid, t_s, x_m, y_m (GPS_RAW_INT)
 
 
 class StandardVessel:
@@ -449,6 +450,10 @@ class StandardVessel:
             return
         if name == "STATUSTEXT":
             self.io.notice("info", f"vessel {self.sysid}: {f.get('text', '')}", self.sysid)
+            return
+        if name == "GPS_RAW_INT" and self.io.raw_fix is not None and int(f.get("fix_type", 0)) >= 2:
+            x, y = to_local(int(f["lat"]) * 1e-7, int(f["lon"]) * 1e-7, self.io.origin)
+            self.io.raw_fix(self.sysid, int(f["time_usec"]) * 1e-6, float(x), float(y))
             return
         sample = self.builder.on_message(name, f)
         if sample is not None:

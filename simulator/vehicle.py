@@ -528,6 +528,10 @@ class VehicleCore:
     def observe(self, reading: SensorReading, state: BoatState) -> None:
         """The sensors' reading of one control tick and the navigation estimate after it."""
         self.state = state
+        if math.isfinite(reading.x_m) and math.isfinite(reading.y_m):
+            # GPS_RAW_INT carries the receiver's own fix (world frame), as on a real autopilot;
+            # GLOBAL_POSITION_INT carries the navigation filter's estimate.
+            self._gnss_fix = (reading.x_m, reading.y_m, reading.t_s)
         if self.home is None:
             self.home = self._latlon(state.x_m, state.y_m)
         self._check_mission_progress()
@@ -790,10 +794,12 @@ class VehicleCore:
         if msgid == mav.MAVLINK_MSG_ID_MISSION_CURRENT:
             return self._mission_current_msg()
         if msgid == mav.MAVLINK_MSG_ID_GPS_RAW_INT:
-            lat, lon = self._latlon(s.x_m, s.y_m)
+            fix = getattr(self, "_gnss_fix", None)
+            lat, lon = self._latlon(*(fix[:2] if fix is not None else (s.x_m, s.y_m)))
             cog = _heading_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
+            t_fix = fix[2] if fix is not None else now_s
             return mav.MAVLink_gps_raw_int_message(
-                int(round((now_s - self.boot_s) * 1e6)), mav.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
+                int(round((t_fix - self.boot_s) * 1e6)), mav.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
                 int(round(lon * 1e7)), int(round(self.world_origin.alt_m * 1000)), 80, 120,
                 int(round(s.ground_speed_mps * 100)), cog, 12)
         if msgid == mav.MAVLINK_MSG_ID_VFR_HUD:

@@ -61,10 +61,12 @@ def test_both_kinds_finish_and_fusion_beats_the_raw_positions(mixed) -> None:
     for b in (ocean, std):
         assert b["finished"], b
         assert b["fused_rmse_m"] < 0.5 and b["cross_track_rms_m"] < 1.5, b
-    assert ocean["fused_rmse_m"] < ocean["gnss_rmse_m"], ocean
-    # A stock boat sends its own navigation estimate, not raw GNSS (its "gnss_rmse_m" is the
-    # RMSE of what it reported): the fused track is as good as that, and better than raw GNSS.
-    assert std["fused_rmse_m"] < 1.25 * std["gnss_rmse_m"] and std["fused_rmse_m"] < ocean["gnss_rmse_m"], std
+    # Fused against the receivers' raw fixes: the oceano boat's from its samples, the stock
+    # boat's from its GPS_RAW_INT (its GLOBAL_POSITION_INT is its own filter's estimate, which the
+    # fused track matches within a quarter).
+    for b in (ocean, std):
+        assert b["fused_rmse_m"] < b["gnss_rmse_m"], b
+    assert std["fused_rmse_m"] < 1.25 * std["reported_rmse_m"], std
     # The stock boat's mission went up in decimated windows, not one item per sub-waypoint.
     up = std["uplink"]
     assert up["windows_acked"] >= 3 and up["mission_items_sent"] < 0.5 * up["waypoints"] * 10
