@@ -4,7 +4,7 @@
 
 Starts ``oceano gcs`` as its own process (embedded Zenoh router, no tlog), sends every
 vessel's OCEANO_SAMPLE_BATCH frames over UDP on loopback from this process, and subscribes to
-the fused states over Zenoh. Each batch's last sample carries its send time (ms since the start
+the fused states over Zenoh from a subscriber process of its own. Each batch's last sample carries its send time (ms since the start
 of the run) as its timestamp, so the latency of a batch is the Zenoh arrival time of the state
 fused from that sample minus its send time: UDP, parsing, fusion and the Zenoh hop together.
 One link carries at most 254 system ids, so the load is at most 254 vessels per GCS link.
@@ -23,17 +23,26 @@ sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).re
 
 import socket
 import subprocess
-import threading
 import time
 
 import numpy as np
-import zenoh
 
 from dialect.messages import SampleBatch, Valid, VesselSample
 from dialect.stream import Encoder
+
+SUBSCRIBER = """
+import json, sys, time, zenoh
 from gcs.bus import BusConfig
-
-
+conf = BusConfig.client((sys.argv[1],), fleet="bench").to_zenoh()
+out = open(sys.argv[2], "w", buffering=1)
+def on_state(sample):
+    p = json.loads(sample.payload.to_bytes())
+    out.write(f"{p['sysid']} {p['t_s']} {time.time()}\\n")
+with zenoh.open(conf) as session:
+    session.declare_subscriber("oceano/bench/vessel/*/state", on_state)
+    while True:
+        time.sleep(1)
+"""
 EPOCH_S = 10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
 
 
@@ -71,24 +80,15 @@ def main() -> None:
                             "--zenoh-listen", f"tcp/127.0.0.1:{zport}", "--fleet", "bench", "--lost-after", "30"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.5)
-    latencies: list[float] = []
-    received = [0]
     t0 = time.time()
-    lock = threading.Lock()
     period_ms = int(1000 / args.rate)
     batch_period = args.batch / args.rate
     ends: set = set()
-
-    def on_state(sample) -> None:
-        p = json.loads(sample.payload.to_bytes())
-        now = time.time()
-        with lock:
-            received[0] += 1
-            key = (p["sysid"], round(p["t_s"] * 1000))
-            if key in ends:
-                latencies.append(now - (t0 + p["t_s"] - EPOCH_S))
-
-    conf = BusConfig.client((f"tcp/127.0.0.1:{zport}",), fleet="bench").to_zenoh()
+    # The subscriber is a process of its own, as a console is: its Python never competes with
+    # the load generator's for the interpreter lock, so the tail is the GCS's and Zenoh's.
+    out_file = Path(os.environ.get("TMPDIR", "/tmp")) / f"oceano-bench-{os.getpid()}.txt"
+    sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, f"tcp/127.0.0.1:{zport}", str(out_file)],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rng = np.random.default_rng(0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
@@ -98,36 +98,41 @@ def main() -> None:
     sent_samples = 0
     cpu0 = _cpu_s(gcs.pid)
     try:
-        with zenoh.open(conf) as session:
-            sub = session.declare_subscriber("oceano/bench/vessel/*/state", on_state)
-            time.sleep(0.5)
-            cycles = int(args.seconds / batch_period)
-            start = time.monotonic()
-            for c in range(cycles):
-                for i in range(args.vessels):
-                    # Spread the vessels over the cycle, as a link plan's slots would.
-                    due = start + c * batch_period + i * batch_period / args.vessels
-                    delay = due - time.monotonic()
-                    if delay > 0:
-                        time.sleep(delay)
-                    end_ms = int((time.time() - t0 + EPOCH_S) * 1000)
-                    sysid = i + 1
-                    with lock:
-                        ends.add((sysid, end_ms))
-                    sock.sendto(encs[i].encode(_batch(sysid, end_ms, args.batch, period_ms, rng)), ("127.0.0.1", udp))
-                    sent_samples += args.batch
-            time.sleep(2.0)
-            sub.undeclare()
+        time.sleep(1.5)
+        cycles = int(args.seconds / batch_period)
+        start = time.monotonic()
+        for c in range(cycles):
+            for i in range(args.vessels):
+                # Spread the vessels over the cycle, as a link plan's slots would.
+                due = start + c * batch_period + i * batch_period / args.vessels
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                end_ms = int((time.time() - t0 + EPOCH_S) * 1000)
+                sysid = i + 1
+                ends.add((sysid, end_ms))
+                sock.sendto(encs[i].encode(_batch(sysid, end_ms, args.batch, period_ms, rng)), ("127.0.0.1", udp))
+                sent_samples += args.batch
+        time.sleep(2.0)
     finally:
         cpu = _cpu_s(gcs.pid) - cpu0
+        sub.terminate()
+        sub.wait(10)
         gcs.terminate()
         gcs.wait(10)
         sock.close()
+    latencies, received = [], 0
+    for line in out_file.read_text().splitlines():
+        sysid, t_s, recv = line.split()
+        received += 1
+        if (int(sysid), round(float(t_s) * 1000)) in ends:
+            latencies.append(float(recv) - (t0 + float(t_s) - EPOCH_S))
+    out_file.unlink()
     lat = np.array(latencies) * 1000
     print(f"load: {args.vessels} vessels x {args.rate:g} Hz in batches of {args.batch} over UDP for {args.seconds:g} s "
           "(one datagram per vessel per batch, slots spread over the cycle)")
-    print(f"samples sent {sent_samples}, states received over Zenoh {received[0]}, "
-          f"lost {max(0, sent_samples - received[0])} ({max(0, sent_samples - received[0]) / sent_samples:.2%})")
+    print(f"samples sent {sent_samples}, states received over Zenoh {received}, "
+          f"lost {max(0, sent_samples - received)} ({max(0, sent_samples - received) / sent_samples:.2%})")
     if lat.size:
         print(f"arrival -> Zenoh publication latency: p50 {np.percentile(lat, 50):.2f} ms, "
               f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})")
