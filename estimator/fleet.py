@@ -87,6 +87,28 @@ def _lin(terms, *, acc=None, own=False):
     return acc
 
 
+def _lin_into(terms, out, tmp):
+    """``out = Σ coef * value`` (coef None means 1), in the same order of operations as
+    :func:`_lin`; ``tmp`` is scratch of ``out``'s shape."""
+    (coef, val), rest = terms[0], terms[1:]
+    if coef is None:
+        np.copyto(out, val)
+    else:
+        np.multiply(coef, val, out=out)
+    for coef, val in rest:
+        if coef is None:
+            out += val
+        else:
+            np.multiply(coef, val, out=tmp)
+            out += tmp
+    return out
+
+
+# Pass 0 of the update reads P[0, b] for entry (a, b): entries (1, 1), (1, 2), (2, 2)
+# go before the row-0 entries they read; passes 1 and 2 read copies.
+_ORDER = (((1, 1), (1, 2), (2, 2), (0, 0), (0, 1), (0, 2)), _UNIQUE, _UNIQUE)
+
+
 class FleetFilter:
     """Vectorised masked Kalman filter over many vessels.
 
@@ -255,8 +277,10 @@ class FleetFilter:
         late = np.zeros(B, dtype=bool)
         mask = np.zeros((8, B), dtype=bool)
         reason = np.zeros((8, B), dtype=np.int8)
-        zT = z.T
-        vT = valid.T
+        # component-major and C-contiguous: every later op then runs on contiguous rows
+        # (on the transposed views numpy's elementwise loops are several times slower)
+        zT = np.ascontiguousarray(z.T)
+        vT = np.ascontiguousarray(valid.T)
         # Chunks keep the ~100 temporaries of one chunk in L2; vessels are independent, so
         # the numbers do not depend on the chunking.
         for lo in range(0, B, _CHUNK):
@@ -327,34 +351,43 @@ class FleetFilter:
         coef = self._coef_of(Fe)
         cols = self._cols
 
-        # predict: x = F x ; P = F P Fᵀ + Q, skipping structural zeros and ones
-        xs = [_lin([(coef[i][j], X[j]) for j in cols[i]], own=True) for i in range(3)]
+        # predict: x = F x ; P = F P Fᵀ + Q, skipping structural zeros and ones, into
+        # fresh contiguous arrays (numpy is about twice as slow on strided views)
+        tmp = np.empty((3, B))
+        X3 = np.empty((3, 3, B))  # (comp, axis, B)
+        for i in range(3):
+            _lin_into([(coef[i][j], X[j]) for j in cols[i]], X3[i], tmp)
         FP = {}
         for i in range(3):
             for k in self._fp_cols[i]:  # only the columns the unique entries of F P Fᵀ read
                 FP[i, k] = _lin([(coef[i][j], Pu[_UI[j, k]]) for j in cols[i]])
-        Pn = {}
-        for i, l in _UNIQUE:
-            acc = _lin([(coef[l][k], FP[i, k]) for k in cols[l]], own=True)
-            acc += Qe[i, l]
-            Pn[i, l] = acc
+        P6 = np.empty((6, 3, B))  # (unique entry, axis, B)
+        for n, (i, l) in enumerate(_UNIQUE):
+            _lin_into([(coef[l][k], FP[i, k]) for k in cols[l]], P6[n], tmp)
+            P6[n] += Qe[i, l]
 
         # mask, gate and rotate against the prior (measurement order)
-        hx = np.stack(xs, axis=1).reshape(9, B)[:8]
-        pd = np.stack([Pn[0, 0], Pn[1, 1], Pn[2, 2]], axis=1).reshape(9, B)[:8]
+        hx = X3.transpose(1, 0, 2).reshape(9, B)[:8]
+        pd = np.stack([P6[0], P6[3], P6[5]], axis=1).reshape(9, B)[:8]
         prep = prepare(zT, vT, lost, hx, pd, self.config, self.gate_threshold, isotropic=True)
         maskf = prep.mask.astype(float)
 
         # sequential scalar updates within each block (diagonal R); rows j::3 of the
         # measurement hold component j of the x, y, yaw axes (α is not measured, so the
-        # third pass covers the x and y axes only)
+        # third pass covers the x and y axes only). Pj[a] = P[a, j] of every axis; pass 0
+        # updates P in place in an order that overwrites an entry only after its last
+        # read, the later passes read copies.
+        xs = [X3[a] for a in range(3)]
+        Pn = {ij: P6[n] for n, ij in enumerate(_UNIQUE)}
+        t = tmp
         for j in range(3):
             na = 3 if j < 2 else 2
             Zj, Mj, Rj = prep.z[j::3], maskf[j::3], prep.r[j::3]
-            if j < 2:
-                Pj = [Pn[(a, j) if a <= j else (j, a)] for a in range(3)]
+            if j == 0:
+                Pj = [Pn[0, a] for a in range(3)]
             else:
-                Pj = [Pn[a, 2][:na].copy() for a in range(3)]
+                Pj = [Pn[(a, j) if a <= j else (j, a)][:na].copy() for a in range(3)]
+                t = tmp[:na]
             s = Pj[j] + Rj
             w = Mj / s
             y = Zj - xs[j][:na]
@@ -362,40 +395,30 @@ class FleetFilter:
                 y[2] = wrap_angle(y[2])
             y *= w  # w y
             for a in range(3):
-                t = Pj[a] * y
+                np.multiply(Pj[a], y, out=t)
                 xs[a][:na] += t
             c = s * w
             np.subtract(2.0, c, out=c)
             c *= w
             cP = [c * Pj[a] for a in range(3)]
-            if j < 2:
-                new = {}
-                for a, b in _UNIQUE:
-                    t = cP[a] * Pj[b]
-                    new[a, b] = np.subtract(Pn[a, b], t, out=t)
-                Pn = new
-            else:
-                for a, b in _UNIQUE:
-                    t = cP[a] * Pj[b]
-                    Pn[a, b][:na] -= t
-        xs[0][2] = wrap_angle(xs[0][2])
+            for a, b in _ORDER[j]:
+                np.multiply(cP[a], Pj[b], out=t)
+                Pn[a, b][:na] -= t
+        X3[0, 2] = wrap_angle(X3[0, 2])
 
         if view:
-            for a in range(3):
-                X[a] = xs[a]
-            for n, ij in enumerate(_UNIQUE):
-                Pu[n] = Pn[ij]
-            self._samples[slots, 0] += 1
+            X[...] = X3
+            Pu[...] = P6
         else:
-            self._x[:, :, slots] = np.stack(xs)
-            self._P[:, :, slots] = np.stack([Pn[ij] for ij in _UNIQUE])
-            self._samples[slots, 0] += 1
+            self._x[:, :, slots] = X3
+            self._P[:, :, slots] = P6
+        self._samples[slots, 0] += 1
         self._t[slots] = t_s
         mask_out[...] = prep.mask
         if not prep.mask.all():
             reason_out[...] = prep.reason
             # masked components are few: count them sparsely per (vessel, reason)
-            flat = np.flatnonzero(prep.reason)
+            flat = np.flatnonzero(prep.reason != 0)  # bool input: several times faster
             code = prep.reason.reshape(-1)[flat].astype(np.intp)
             nr = len(REASONS)
             hist = np.bincount((flat % B) * nr + (code - 1), minlength=nr * B).reshape(B, nr)

@@ -178,12 +178,15 @@ def _reasons(mask, validT, finite, lost, no_h) -> np.ndarray:
     if lost.any():
         code[:, lost] = LOST
     ca, cb = code[_IAX], code[_IAY]
-    # a component masked only because its partner was gets the partner's reason
-    code[_IAX] = np.where((ca == GATE) & (cb != GATE), cb, ca)
-    code[_IAY] = np.where((cb == GATE) & (ca != GATE), ca, cb)
+    # a component masked only because its partner was gets the partner's reason (where
+    # both are gated, taking the partner's code changes nothing)
+    na = np.where(ca == GATE, cb, ca)
+    nb = np.where(cb == GATE, ca, cb)
     if no_h is not None:
-        for i in (_IAX, _IAY):
-            code[i] = np.where(no_h & (code[i] == GATE), np.int8(NO_HEADING), code[i])
+        na[no_h & (na == GATE)] = NO_HEADING
+        nb[no_h & (nb == GATE)] = NO_HEADING
+    code[_IAX] = na
+    code[_IAY] = nb
     code *= (~mask).view(np.int8)  # OK (0) where used
     return code
 
@@ -259,10 +262,13 @@ def prepare(
     r[_IAX] = rx
     r[_IAY] = ry
 
-    y = z - hx
+    y = np.subtract(z, hx)
     y[_IHDG] = y_h
     y *= y
-    mask = ok & (y <= gate_threshold * (pdiag + r))
+    lim = np.add(pdiag, r)
+    lim *= gate_threshold
+    mask = np.less_equal(y, lim)
+    mask &= ok
     if mask.all():
         reason = np.zeros((8, B), dtype=np.int8)
     else:
