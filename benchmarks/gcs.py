@@ -13,7 +13,6 @@ One link carries at most 254 system ids, so the load is at most 254 vessels per 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -23,6 +22,7 @@ sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).re
 
 import socket
 import subprocess
+import tempfile
 import time
 
 import numpy as np
@@ -86,7 +86,7 @@ def main() -> None:
     ends: set = set()
     # The subscriber is a process of its own, as a console is: its Python never competes with
     # the load generator's for the interpreter lock, so the tail is the GCS's and Zenoh's.
-    out_file = Path(os.environ.get("TMPDIR", "/tmp")) / f"oceano-bench-{os.getpid()}.txt"
+    out_file = Path(tempfile.gettempdir()) / f"oceano-bench-{os.getpid()}.txt"
     sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, f"tcp/127.0.0.1:{zport}", str(out_file)],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rng = np.random.default_rng(0)

@@ -40,3 +40,41 @@ def sim_process(*args: str) -> Iterator[subprocess.Popen]:
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
+
+
+@contextlib.contextmanager
+def mavlink_listener() -> Iterator[tuple[int, dict]]:
+    """A plain pymavlink client (the generated dialect, no mavutil) on a free UDP port.
+
+    Yields ``(port, seen)``; ``seen`` maps each source system id to the messages it sent, filled
+    by a thread that stops, with the socket closed, when the block ends.
+    """
+    import threading
+
+    from dialect._generated import oceano as mav
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(0.2)
+    seen: dict[int, list] = {}
+    stop = threading.Event()
+
+    def listen() -> None:
+        m = mav.MAVLink(None)
+        m.robust_parsing = True
+        while not stop.is_set():
+            try:
+                data = sock.recv(2048)
+            except OSError:
+                continue
+            for msg in m.parse_buffer(data) or []:
+                seen.setdefault(msg.get_srcSystem(), []).append(msg)
+
+    reader = threading.Thread(target=listen)
+    reader.start()
+    try:
+        yield sock.getsockname()[1], seen
+    finally:
+        stop.set()
+        reader.join()
+        sock.close()

@@ -9,12 +9,10 @@ its own filtered estimate, which the fused track matches rather than beats).
 
 from __future__ import annotations
 
-import socket
-import threading
 
 import pytest
 
-from dialect._generated import oceano as mav
+from tests.procs import mavlink_listener
 from gcs.demo import DemoConfig, free_tcp_port, run_demo
 
 pytestmark = pytest.mark.e2e
@@ -23,33 +21,10 @@ pytestmark = pytest.mark.e2e
 @pytest.fixture(scope="module")
 def mixed(tmp_path_factory):
     out = tmp_path_factory.mktemp("mixed")
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    sock.settimeout(0.2)
-    seen: dict[int, list] = {}
-    stop = threading.Event()
-
-    def listen() -> None:
-        m = mav.MAVLink(None)
-        m.robust_parsing = True
-        while not stop.is_set():
-            try:
-                data = sock.recv(2048)
-            except OSError:
-                continue
-            for msg in m.parse_buffer(data) or []:
-                seen.setdefault(msg.get_srcSystem(), []).append(msg)
-
-    reader = threading.Thread(target=listen)
-    reader.start()
-    try:
+    with mavlink_listener() as (port, seen):
         cfg = DemoConfig(boats=1, standard_boats=1, loss=0.05, speed=10.0, duration_s=1500.0, out=out, consoles=1,
-                         late_console=False, zenoh_port=free_tcp_port(), mavlink_out_port=sock.getsockname()[1])
+                         late_console=False, zenoh_port=free_tcp_port(), mavlink_out_port=port)
         summary = run_demo(cfg, log=lambda m: None)
-    finally:
-        stop.set()
-        reader.join()
-        sock.close()
     return cfg, summary, seen
 
 
