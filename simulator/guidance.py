@@ -251,28 +251,35 @@ class PathFollower:
             raise WindowError(
                 f"first_index = {first_index}: path {path_id} holds indices "
                 f"{self._first}..{last}, so the next window must start at <= {last + 1}")
+        # Build the new window aside and commit it only once it is known to be valid: a window
+        # refused half-way must leave the held path exactly as it was.
+        seg, e_int, first = self._seg, self._e_int, self._first
         if path_id != self.path_id or self._x.size == 0 or first_index <= self._first:
             # A new path, or a resend from before everything held: start over at its
             # first sub-waypoint; the follower skips legs already passed on its own.
             keep = 0
-            self._seg = 0
-            self._e_int = 0.0
-            self._first = int(first_index)
+            seg, e_int, first = 0, 0.0, int(first_index)
             old = (np.zeros(0),) * 3 + (None, None)
         else:
             n_before = first_index - self._first
             # Drop what the boat has passed, keeping the start of its current leg.
             drop = min(self._seg, n_before)
             keep = n_before - drop
-            self._seg -= drop
-            self._first += drop
+            seg -= drop
+            first += drop
             sl = slice(drop, n_before)
             old = (self._x[sl], self._y[sl], self._speed[sl],
                    None if self._head_in is None else self._head_in[sl],
                    None if self._kappa_in is None else self._kappa_in[sl])
+        new_x = np.concatenate([old[0], x])
+        new_y = np.concatenate([old[1], y])
+        if new_x.size >= 2:
+            step = np.hypot(np.diff(new_x), np.diff(new_y))
+            if np.any(step <= 1e-9):
+                raise WindowError("x_m, y_m: consecutive sub-waypoints must differ")
         self.path_id = int(path_id)
-        self._x = np.concatenate([old[0], x])
-        self._y = np.concatenate([old[1], y])
+        self._seg, self._e_int, self._first = seg, e_int, first
+        self._x, self._y = new_x, new_y
         self._speed = np.concatenate([old[2], sp])
         if hd is not None and (keep == 0 or old[3] is not None):
             self._head_in = hd if keep == 0 else np.concatenate([old[3], hd])
@@ -280,10 +287,6 @@ class PathFollower:
         else:
             self._head_in = self._kappa_in = None
         self._seg = min(self._seg, max(self._x.size - 2, 0))
-        if self._x.size >= 2:
-            step = np.hypot(np.diff(self._x), np.diff(self._y))
-            if np.any(step <= 1e-9):
-                raise WindowError("x_m, y_m: consecutive sub-waypoints must differ")
         self._update_geometry()
         self._finished = False
         if not self._commanded_hold:

@@ -117,3 +117,22 @@ def test_station_keeping_in_a_current_stays_within_a_few_metres():
     assert np.all(log.mode[late] == Mode.HOLD)
     fol.resume()
     assert fol.progress.mode == Mode.HOLD  # nothing held to resume: keep holding
+
+
+def test_a_refused_window_leaves_the_held_path_untouched():
+    """A window refused half-way (its first point repeats the last held one) changes nothing."""
+    import numpy as np
+    import pytest
+
+    from simulator.errors import WindowError
+    from simulator.guidance import GuidanceParams, PathFollower
+
+    f = PathFollower(GuidanceParams())
+    xs = np.arange(0.0, 20.0, 2.0)
+    f.load_window(1, 0, xs, np.zeros_like(xs), np.full(xs.size, 2.0))
+    before = f.progress
+    with pytest.raises(WindowError):
+        f.load_window(1, 10, np.array([18.0, 20.0]), np.zeros(2), np.full(2, 2.0))  # 18 m repeats point 9
+    assert f.progress == before
+    out = f.update(0.0, np.array([1.0, 0.5]), np.array([2.0, 0.0]), 0.0)  # still follows (no crash)
+    assert out.speed_mps > 0
