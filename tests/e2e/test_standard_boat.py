@@ -22,7 +22,7 @@ pytestmark = pytest.mark.e2e
 def mixed(tmp_path_factory):
     out = tmp_path_factory.mktemp("mixed")
     with mavlink_listener() as (port, seen):
-        cfg = DemoConfig(boats=1, standard_boats=1, loss=0.05, speed=10.0, duration_s=1500.0, out=out, consoles=1,
+        cfg = DemoConfig(boats=1, standard_boats=1, loss=0.05, speed=10.0, duration_s=2400.0, out=out, consoles=1,
                          late_console=False, zenoh_port=free_tcp_port(), mavlink_out_port=port)
         summary = run_demo(cfg, log=lambda m: None)
     return cfg, summary, seen
