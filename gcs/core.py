@@ -647,6 +647,10 @@ class GcsCore:
 
     def _install(self, v: Vessel, path) -> list[Action]:
         points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
+        # The planner's last step is whatever is left of the path (possibly millimetres); on the
+        # wire's 1 cm grid two such points coincide and a boat refuses the window. Merge it.
+        if len(points) >= 3 and np.hypot(*(points[-1, :2] - points[-2, :2])) < 0.5 * path.spacing_m:
+            points = np.delete(points, -2, axis=0)
         pid = v.next_path_id
         v.next_path_id = pid % 65535 + 1
         if v.kind != "oceano":

@@ -103,6 +103,7 @@ class PathUplink:
         self.failures = 0
         self.last_ack_delay_s: float | None = None
         self._first_sent_at: float | None = None
+        self.refusals = 0
         self.lowest_index_sent: int | None = None  # in this process: a restart must not go below what was held
 
     @property
@@ -169,14 +170,21 @@ class PathUplink:
         self.current_index = max(self.current_index, ack.current_index)
         if ack.result is Result.ACCEPTED or ack.result is Result.GAP:
             self.held_end = max(ack.held_end, self.current_index) if ack.result is Result.ACCEPTED else ack.held_end
-        if self._outstanding is not None and (ack.held_end >= self._outstanding.end_index or
-                                              ack.result is not Result.ACCEPTED):
+        if self._outstanding is not None:
             if ack.held_end >= self._outstanding.end_index:
                 self.windows_acked += 1
                 if self._first_sent_at is not None:
                     self.last_ack_delay_s = now_s - self._first_sent_at
-            self._outstanding = None
-            self._retries = 0
+                self._outstanding = None
+                self._retries = 0
+            elif ack.result in (Result.GAP, Result.UNKNOWN_PATH):
+                self._outstanding = None  # the next window starts where the vessel says it is
+                self._retries = 0
+            elif ack.result is not Result.ACCEPTED:
+                # Refused for its contents or the vessel's state: it stays outstanding, so it is
+                # resent on the timeout until the retries run out and the failure is reported
+                # (resending at once would spend the whole uplink slot on it, cycle after cycle).
+                self.refusals += 1
         if self.held_end >= self.total:
             self.state = PathState.COMPLETE
         return [PathProgress(self.sysid, self.path_id, self.current_index, self.total)]

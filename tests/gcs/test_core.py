@@ -174,3 +174,30 @@ def test_snapshot_and_restore_resume_without_resending_acknowledged_points(tmp_p
     firsts = [dm.PathWindow.from_mavlink(f.message).first_index for t in (11.0, 12.0, 13.0)
               for f in _decode(again.tick(t)) if f.message.msgname == "OCEANO_PATH_WINDOW"]
     assert firsts and min(firsts) >= w.end_index
+
+
+def test_a_path_ending_in_a_tiny_step_is_uplinked_without_coincident_points() -> None:
+    core = GcsCore(CoreConfig(spacing_m=2.0))
+    core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
+    core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [100.003, 0]]}, 0.0)  # 3 mm last step
+    pts = core.vessels[1].path.points
+    steps = np.hypot(np.diff(pts[:, 0]), np.diff(pts[:, 1]))
+    assert steps.min() >= 1.0 and pts[-1, 0] == pytest.approx(100.003)
+
+
+def test_a_refused_window_is_retried_on_the_timeout_not_in_a_loop() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0))
+    enc = Encoder(1, 1)
+    core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], 0.0)
+    _setup(core, 1, enc, 0.0)
+    core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [100, 0]]}, 0.0)
+    sent = 0
+    for t in np.arange(1.0, 13.0, 1.0):
+        core.receive("l", "b", _boat_frames(1, realistic_samples(5))[0], float(t))
+        for f in _decode(core.tick(float(t))):
+            if f.message.msgname == "OCEANO_PATH_WINDOW":
+                sent += 1
+                w = dm.PathWindow.from_mavlink(f.message)
+                core.receive("l", "b", enc.encode(dm.PathAck(w.path_id, 0, 0, 0, dm.Result.INVALID)), t + 0.2)
+    path = core.vessels[1].path
+    assert path.refusals == sent and 3 <= sent <= 7  # one try per ack timeout, not one per cycle
