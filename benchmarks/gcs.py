@@ -29,6 +29,7 @@ import numpy as np
 
 from dialect.messages import SampleBatch, Valid, VesselSample
 from dialect.stream import Encoder
+from gcs.demo import free_tcp_port, free_udp_port
 
 SUBSCRIBER = """
 import json, sys, time, zenoh
@@ -44,12 +45,6 @@ with zenoh.open(conf) as session:
         time.sleep(1)
 """
 EPOCH_S = 10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
-
-
-def _free(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _cpu_s(pid: int) -> float:
@@ -75,7 +70,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=20.0)
     args = ap.parse_args()
-    udp, zport = _free(socket.SOCK_DGRAM), _free(socket.SOCK_STREAM)
+    udp, zport = free_udp_port(), free_tcp_port()
     gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", "--link", f"udpin:127.0.0.1:{udp}",
                             "--zenoh-listen", f"tcp/127.0.0.1:{zport}", "--fleet", "bench", "--lost-after", "30"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -33,13 +33,9 @@ from pathlib import Path
 # gcs package.
 sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
+from gcs.demo import free_tcp_port  # noqa: E402 (after the path fix above)
+
 FLEET = "bench"
-
-
-def _free_port(kind: int = socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def _state(sysid: int, n: int) -> dict:
@@ -150,7 +146,7 @@ def run_once(method: str, k: int, n_vessels: int, rate_hz: float, seconds: float
     """One method with ``k`` subscriber processes; returns delivered fractions and cost."""
     from gcs.bus import BusConfig, FleetBus, encode_payload
 
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with FleetBus(BusConfig(fleet=FLEET, listen=(endpoint,))) as bus:
         procs: list[subprocess.Popen] = []
         try:

@@ -20,6 +20,7 @@ commands and mission windows leave the core as :class:`Drive` actions and a
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
@@ -581,10 +582,28 @@ class GcsCore:
         return out
 
     def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """WGS-84 of a local ENU point, linearised at the origin (the per-state hot path).
+
+        The degrees per metre come from the same pymap3d conversion the paths use, so states
+        and paths agree; with the two second-order terms below the error is under 1 mm at 1 km
+        from the origin and about 1 cm at 4 km (a full conversion costs 0.1 ms, this one 0.4 µs).
+        """
         o = self.config.origin
-        lat = o.lat_deg + y_m / 111_320.0
-        lon = o.lon_deg + x_m / (111_320.0 * math.cos(math.radians(o.lat_deg)))
-        return lat, lon
+        # The tangent plane's east axis leaves the parallel towards the equator by x^2 tan(phi) / 2R.
+        north = y_m - x_m * x_m * math.tan(math.radians(o.lat_deg)) / (2 * 6_371_000.0)
+        lat = o.lat_deg + north * self._deg_per_m[1]
+        # A degree of longitude shrinks with the cosine of the latitude the point is at.
+        scale = math.cos(math.radians(o.lat_deg)) / math.cos(math.radians(lat))
+        return lat, o.lon_deg + x_m * self._deg_per_m[0] * scale
+
+    @functools.cached_property
+    def _deg_per_m(self) -> tuple[float, float]:
+        from planner import to_geodetic
+
+        lat_n, _ = to_geodetic(0.0, 1.0, self.config.origin)
+        _, lon_e = to_geodetic(1.0, 0.0, self.config.origin)
+        o = self.config.origin
+        return float(lon_e) - o.lon_deg, float(lat_n) - o.lat_deg
 
     # ------------------------------------------------------------------ missions
     def assign_path(self, sysid: int, waypoints_xy_m: np.ndarray, *, closed: bool = False,

@@ -10,14 +10,9 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+from gcs.demo import free_udp_port  # noqa: F401 (re-exported for the tests)
+
 REPO = Path(__file__).resolve().parents[2]
-
-
-def free_udp_port() -> int:
-    """A UDP port that was free a moment ago (bound to port 0 and released)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @contextlib.contextmanager

@@ -15,7 +15,7 @@ import argparse
 COMMAND = "command"
 HELP = "send an operator command (hold, resume, ...) to the GCS over Zenoh and print the reply"
 
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,18 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--arg", action="append", default=[], metavar="KEY=VALUE",
                         help="extra command field; VALUE is JSON if it parses, else a string "
                              "(repeatable)")
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
-                        help=f"zenoh endpoint of the GCS or a router (repeatable; default "
-                             f"{DEFAULT_ENDPOINT})")
-    parser.add_argument("--fleet", default="default", help="fleet name (default 'default')")
+    add_client_arguments(parser)
     parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
                         help="seconds to wait for the router and then for the reply (default 5)")
-    parser.add_argument("--config", default=None, metavar="FILE", help="zenoh JSON5 config file")
-    parser.add_argument("--user", default=None, metavar="NAME",
-                        help="Zenoh account, when the GCS requires a login (consoles: a read-only account)")
-    parser.add_argument("--password-file", default=None, metavar="FILE", help="file holding the account's password")
-    parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
-                        help="zenoh config override, VALUE in JSON5 (repeatable)")
 
 
 def parse_args_kv(items: list[str]) -> dict:
@@ -58,17 +49,13 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from gcs.bus import BusConfig, BusError, read_credentials, send_command
+    from gcs.bus import BusError, send_command
 
     try:
         payload = {"verb": args.verb, **parse_args_kv(args.arg)}
         if args.sysid is not None:
             payload["sysid"] = args.sysid
-        credentials = read_credentials(args.user, args.password_file) if args.user else None
-        config = BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet,
-                                  credentials=credentials,
-                                  connect_timeout_s=args.timeout, overrides=tuple(args.cfg),
-                                  config_file=args.config)
+        config = client_config(args, connect_timeout_s=args.timeout)
         reply = send_command(config, None, payload, args.timeout)
     except (BusError, ValueError) as exc:  # timeout, unreachable GCS, bad --arg or --cfg
         print(f"oceano command: {exc}", file=sys.stderr)

@@ -23,14 +23,11 @@ import argparse
 COMMAND = "console"
 HELP = "watch a fleet's vessels live over Zenoh (table, --once, or --json lines)"
 
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
-                        help=f"zenoh endpoint of the GCS or a router (repeatable; default "
-                             f"{DEFAULT_ENDPOINT})")
-    parser.add_argument("--fleet", default="default", help="fleet name (default 'default')")
+    add_client_arguments(parser)
     parser.add_argument("--once", action="store_true",
                         help="print the table after the initial query and exit")
     parser.add_argument("--json", action="store_true",
@@ -44,13 +41,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="table redraw period (default 1)")
     parser.add_argument("--stale-after", type=float, default=5.0, metavar="S",
                         help="mark a vessel stale when not heard from for S seconds (default 5)")
-    parser.add_argument("--config", default=None, metavar="FILE", help="zenoh JSON5 config file")
-    parser.add_argument("--user", default=None, metavar="NAME",
-                        help="Zenoh account, when the GCS requires a login (consoles: a read-only account)")
-    parser.add_argument("--password-file", default=None, metavar="FILE", help="file holding the account's password")
-    parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
-                        help="zenoh config override, VALUE in JSON5 (repeatable), e.g. "
-                             "'transport/unicast/lowlatency:true'")
     parser.add_argument("--zenoh-log", default=None, metavar="LEVEL",
                         help="enable zenoh's logs at LEVEL (error, warn, info, debug)")
 
@@ -65,18 +55,13 @@ def run(args: argparse.Namespace) -> int:
 
     import zenoh
 
-    from gcs.bus import KINDS, BusConfig, BusError, fleet_prefix, read_credentials
+    from gcs.bus import KINDS, BusError, fleet_prefix
     from gcs.console import FleetView
 
     if args.zenoh_log:
         zenoh.init_log_from_env_or(args.zenoh_log)
     try:
-        overrides = tuple(args.cfg)
-        credentials = read_credentials(args.user, args.password_file) if args.user else None
-        config = BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet,
-                                  credentials=credentials,
-                                  connect_timeout_s=max(0.0, args.wait), overrides=overrides,
-                                  config_file=args.config)
+        config = client_config(args, connect_timeout_s=max(0.0, args.wait))
         conf = config.to_zenoh()
     except BusError as exc:
         print(f"oceano console: {exc}", file=sys.stderr)

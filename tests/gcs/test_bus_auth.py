@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 import threading
@@ -13,12 +12,7 @@ import pytest
 import zenoh
 
 from gcs.bus import BusConfig, BusConfigError, BusOpenError, CommandTimeout, FleetBus, send_command
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from gcs.demo import free_tcp_port
 
 
 @pytest.fixture()
@@ -26,7 +20,7 @@ def secured(tmp_path: Path):
     users = tmp_path / "users.txt"
     users.write_text("operator:op-secret\nconsole:read-only\n")
     users.chmod(0o600)
-    port = _port()
+    port = free_tcp_port()
     cfg = BusConfig(fleet="sec", listen=(f"tcp/127.0.0.1:{port}",), users_file=str(users))
     handled = []
     with FleetBus(cfg) as bus:

@@ -201,3 +201,13 @@ def test_a_refused_window_is_retried_on_the_timeout_not_in_a_loop() -> None:
                 core.receive("l", "b", enc.encode(dm.PathAck(w.path_id, 0, 0, 0, dm.Result.INVALID)), t + 0.2)
     path = core.vessels[1].path
     assert path.refusals == sent and 3 <= sent <= 7  # one try per ack timeout, not one per cycle
+
+
+def test_state_positions_agree_with_the_geodetic_conversion_of_paths() -> None:
+    from planner import to_geodetic
+
+    core = GcsCore()
+    for x, y in ((1000.0, 1000.0), (-2500.0, 400.0), (300.0, -4000.0)):
+        lat, lon = core._geodetic(x, y)
+        ref_lat, ref_lon = to_geodetic(x, y, core.config.origin)
+        assert abs(lat - float(ref_lat)) * 111_000 < 0.02 and abs(lon - float(ref_lon)) * 60_000 < 0.02

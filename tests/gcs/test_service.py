@@ -18,12 +18,7 @@ from gcs.bus import BusConfig, FleetBus
 from gcs.config import GcsConfig, LinkConfig
 from gcs.replay import replay_states
 from gcs.service import GcsService
-
-
-def _free_port(kind=socket.SOCK_STREAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from gcs.demo import free_tcp_port
 
 
 async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -> tuple[GcsService, list]:
@@ -83,7 +78,7 @@ async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -
 
 
 def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> None:
-    zport = _free_port()
+    zport = free_tcp_port()
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     out.bind(("127.0.0.1", 0))
     out.settimeout(0.1)
