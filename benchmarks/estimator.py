@@ -4,9 +4,13 @@
    H, R): filterpy's ``KalmanFilter`` vs estimator's pure ``predict``/``update``, and the
    full ``VesselFilter.step`` (timestamps, F/Q for that dt, rotation, masking, gating).
 2. Fleet throughput in vessel-updates per second for N = 1 … 10 000: ``FleetFilter.step``
-   vs a Python loop of N filterpy filters (N ≤ 1000 for filterpy; it is linear in N).
+   with each backend (the compiled numba kernel and the numpy reference) vs a Python loop
+   of N filterpy filters (N ≤ 1000 for filterpy; it is linear in N).
+3. Latency of one ``FleetFilter.step`` with a single sample (B = 1) in a fleet of 1000,
+   what the GCS pays per received sample, for each backend.
 
-Run: ``python benchmarks/estimator.py``.
+Run: ``taskset -c 0 python benchmarks/estimator.py`` (one core). The numba kernel is
+compiled, or loaded from numba's cache, before anything is timed.
 """
 
 from __future__ import annotations
@@ -76,28 +80,36 @@ def per_vessel():
     return t_fp
 
 
+_BACKENDS = ("numba", "numpy")
+
+
+def _fleet_rate(cfg, backend, N, rng):
+    """Vessel-updates/s of ``FleetFilter.step`` over all N vessels (contiguous slots)."""
+    ff = FleetFilter(cfg, capacity=N, backend=backend)
+    ids = np.array([ff.add(np.zeros(9), np.eye(9) * 0.1, 0.0) for _ in range(N)])
+    z = rng.normal(size=(N, 8)) * np.sqrt(sensor_variances(cfg.noise))
+    valid = rng.random((N, 8)) > 0.05
+    t = np.zeros(N)
+    steps = max(20, min(2000, 200000 // N))
+    dts = 0.2 + rng.uniform(-0.01, 0.01, (steps, N))
+    k = iter(range(10**9))
+
+    def go():
+        nonlocal t
+        t = t + dts[next(k) % steps]
+        ff.step(ids, t, z, valid)
+
+    return N / _best(go, steps, repeat=3)
+
+
 def fleet(t_fp):
     cfg = EstimatorConfig()
-    rng = np.random.default_rng(1)
     print("fleet throughput (vessel-updates/s)")
-    print(f"  {'N':>6}  {'FleetFilter':>12}  {'filterpy loop':>13}  ratio")
+    print(f"  {'N':>6}  {'numba':>10}  {'numpy':>10}  {'filterpy loop':>13}  {'numba/fp':>8}  {'numpy/fp':>8}")
     for N in (1, 10, 100, 1000, 10000):
-        ff = FleetFilter(cfg, capacity=N)
-        ids = np.array([ff.add(np.zeros(9), np.eye(9) * 0.1, 0.0) for _ in range(N)])
+        rates = {be: _fleet_rate(cfg, be, N, np.random.default_rng(1)) for be in _BACKENDS}
+        rng = np.random.default_rng(1)
         z = rng.normal(size=(N, 8)) * np.sqrt(sensor_variances(cfg.noise))
-        valid = rng.random((N, 8)) > 0.05
-        t = np.zeros(N)
-        steps = max(20, min(2000, 200000 // N))
-        dts = 0.2 + rng.uniform(-0.01, 0.01, (steps, N))
-        k = iter(range(10**9))
-
-        def go():
-            nonlocal t
-            t = t + dts[next(k) % steps]
-            ff.step(ids, t, z, valid)
-
-        per = _best(go, steps, repeat=3)
-        ours = N / per
         if N <= 1000:
             F, Q = make_model(cfg.model).transition(0.2)
             R = np.diag(sensor_variances(cfg.noise))
@@ -118,8 +130,37 @@ def fleet(t_fp):
         else:
             theirs = 1.0 / t_fp
             note = " (filterpy: per-vessel latency, linear in N)"
-        print(f"  {N:>6}  {ours:12.0f}  {theirs:13.0f}  {ours / theirs:6.1f}{note}")
+        print(f"  {N:>6}  {rates['numba']:10.0f}  {rates['numpy']:10.0f}  {theirs:13.0f}"
+              f"  {rates['numba'] / theirs:8.1f}  {rates['numpy'] / theirs:8.1f}{note}")
+
+
+def single_sample():
+    """Latency of a step with one sample (B = 1), a random vessel of 1000 each time."""
+    cfg = EstimatorConfig()
+    N = 1000
+    print("FleetFilter.step with one sample (B = 1) in a fleet of 1000 (µs)")
+    for backend in _BACKENDS:
+        rng = np.random.default_rng(2)
+        ff = FleetFilter(cfg, capacity=N, backend=backend)
+        for _ in range(N):
+            ff.add(np.zeros(9), np.eye(9) * 0.1, 0.0)
+        n = 4000
+        who = rng.integers(0, N, n)
+        z = rng.normal(size=(n, 1, 8)) * np.sqrt(sensor_variances(cfg.noise))
+        valid = np.ones((1, 8), dtype=bool)
+        t = np.zeros(N)
+        k = iter(range(10**9))
+
+        def one():
+            j = next(k) % n
+            i = who[j]
+            t[i] += 0.2
+            ff.step(np.array([i]), t[i:i + 1], z[j], valid)
+
+        print(f"  {backend:<6} {_best(one, n, repeat=5) * 1e6:8.1f}")
 
 
 if __name__ == "__main__":
+    FleetFilter(backend="numba")  # compile or load the kernel before timing
     fleet(per_vessel())
+    single_sample()

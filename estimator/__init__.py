@@ -2,8 +2,8 @@
 
 Pure filter math on numpy arrays and dataclasses (no MAVLink, no sockets): pure
 :func:`predict`/:func:`update` functions, process models, the per-vessel
-:class:`VesselFilter`, the vectorised :class:`FleetFilter`, consistency metrics and noise
-estimation.
+:class:`VesselFilter`, the vectorised :class:`FleetFilter` (its step compiled with numba
+when available, numpy otherwise), consistency metrics and noise estimation.
 """
 
 from estimator.config import EstimatorConfig, InitConfig, ModelConfig, NoiseConfig

@@ -20,19 +20,32 @@ acceleration noise is isotropic (``σ_surge = σ_sway``, the default); otherwise
 uses the conservative bound ``max(σ²) I`` where the vessel filter rotates exactly.
 Time policy as the vessel filter: samples not strictly after the slot's last time are
 dropped and counted as late.
+
+Two backends compute the step. The numpy code in this module is the reference (and the
+fallback): about 250 array operations per step, whatever the batch size, so a small batch
+costs about as much as a thousand vessels. The compiled backend (:mod:`estimator._kernel`,
+numba) runs the same arithmetic as one loop over the batch; vessels without a prior and
+drag-model steps beyond the series' range (scipy's expm) stay in numpy.
 """
 
 from __future__ import annotations
 
+import importlib
+import os
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
 from estimator.config import EstimatorConfig
-from estimator.errors import EstimatorShapeError, EstimatorVesselError
+from estimator.errors import EstimatorConfigError, EstimatorShapeError, EstimatorVesselError
 from estimator.kalman import wrap_angle
-from estimator.measurement import REASONS, initial_state, prepare
-from estimator.models import make_model
+from estimator.measurement import REASONS, initial_state, prepare, sensor_variances
+from estimator.models import DragModel, make_model
+
+#: Environment variable choosing the default backend of :class:`FleetFilter`.
+BACKEND_ENV = "OCEANO_ESTIMATOR_BACKEND"
+BACKENDS = ("auto", "numba", "numpy")
 
 _UNIQUE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
 _UI = {ij: n for n, ij in enumerate(_UNIQUE)} | {(j, i): n for n, (i, j) in enumerate(_UNIQUE)}
@@ -65,6 +78,7 @@ class FleetStepResult:
 
 
 _CHUNK = 1024  # vessels per pass of the fleet step (keeps temporaries in L2)
+_NO_FQ = np.zeros((0, 3, 15))  # the compiled kernel evaluates the model itself
 
 
 def _lin(terms, *, acc=None, own=False):
@@ -107,6 +121,27 @@ def _lin_into(terms, out, tmp):
 # Pass 0 of the update reads P[0, b] for entry (a, b): entries (1, 1), (1, 2), (2, 2)
 # go before the row-0 entries they read; passes 1 and 2 read copies.
 _ORDER = (((1, 1), (1, 2), (2, 2), (0, 0), (0, 1), (0, 2)), _UNIQUE, _UNIQUE)
+_UNIQUE_ROWS, _UNIQUE_COLS = (list(ix) for ix in zip(*_UNIQUE))
+
+
+def _load_kernel(backend: str | None) -> ModuleType | None:
+    """The compiled kernel module for ``backend``, or None for the numpy path.
+
+    ``None`` reads :data:`BACKEND_ENV` (default ``"auto"``); ``"auto"`` is numba when it
+    imports, else numpy.
+    """
+    choice = os.environ.get(BACKEND_ENV, "auto").strip().lower() if backend is None else backend
+    if choice not in BACKENDS:
+        source = f"{BACKEND_ENV}={choice!r}" if backend is None else f"backend={choice!r}"
+        raise EstimatorConfigError(f"{source} must be one of {', '.join(BACKENDS)}")
+    if choice == "numpy":
+        return None
+    try:
+        return importlib.import_module("estimator._kernel")
+    except ImportError as exc:
+        if choice == "numba":
+            raise EstimatorConfigError(f"the numba backend is not available: {exc}") from exc
+        return None
 
 
 class FleetFilter:
@@ -118,12 +153,26 @@ class FleetFilter:
         Shared tuning of every vessel.
     capacity : int
         Initial number of slots; grows as vessels are added.
+    backend : {"auto", "numba", "numpy"}, optional
+        Who computes :meth:`step`: the compiled kernel (``"numba"``), the numpy reference
+        (``"numpy"``), or numba when it is importable (``"auto"``). Default: the
+        environment variable ``OCEANO_ESTIMATOR_BACKEND``, else ``"auto"``.
+
+    Attributes
+    ----------
+    backend : str
+        The backend in use, ``"numba"`` or ``"numpy"``.
     """
 
-    def __init__(self, config: EstimatorConfig | None = None, capacity: int = 16) -> None:
+    def __init__(self, config: EstimatorConfig | None = None, capacity: int = 16,
+                 backend: str | None = None) -> None:
         self.config = config or EstimatorConfig()
         self.model = make_model(self.config.model)
         self.gate_threshold = self.config.gate_threshold
+        self._kernel = _load_kernel(backend)
+        self.backend = "numpy" if self._kernel is None else "numba"
+        if self._kernel is not None:
+            self._kernel_args = self._kernel_constants()
         cap = max(1, int(capacity))
         self._x = np.zeros((3, 3, cap))
         self._P = np.zeros((6, 3, cap))
@@ -218,6 +267,23 @@ class FleetFilter:
                 P[3 * a + r, 3 * a + c] = self._P[n, a, index]
         return x, P, float(self._t[index])
 
+    def time(self, index: int) -> float:
+        """Time of one vessel's last fused sample, s."""
+        self._check(np.array([index]))
+        return float(self._t[index])
+
+    def summary(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x (B, 9), variances (B, 9), t_s (B,))`` of several vessels at once.
+
+        The variances are the diagonal of each vessel's P (the state's marginal σ²), which
+        is what a published estimate carries; :meth:`state` gives the whole P of one vessel.
+        """
+        idx = np.asarray(indices, dtype=np.intp)
+        self._check(idx)
+        x = self._x[:, :, idx].transpose(2, 1, 0).reshape(idx.size, 9)
+        var = self._P[_DIAG][:, :, idx].transpose(2, 1, 0).reshape(idx.size, 9)
+        return x, var, self._t[idx]
+
     def counts(self, index: int) -> dict[str, int]:
         """Masked components per reason and sample counters of one vessel."""
         self._check(np.array([index]))
@@ -260,6 +326,8 @@ class FleetFilter:
             raise EstimatorShapeError(
                 f"t_s{t_s.shape} z{z.shape} valid{valid.shape} lost{lost.shape} do not match B={B}"
             )
+        if self._kernel is not None:
+            return self._step_compiled(idx, t_s, z, valid, lost)
         # Contiguous ascending slots (the GCS steps its whole fleet) are distinct by
         # construction and are read and written through slices instead of gathers.
         contiguous = B > 0 and (B == 1 or bool(np.all(idx[1:] - idx[:-1] == 1)))
@@ -292,6 +360,72 @@ class FleetFilter:
             )
         return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
 
+    # ------------------------------------------------------- compiled backend
+    def _kernel_constants(self) -> tuple:
+        """Model and measurement arguments of :func:`estimator._kernel.fleet_step`."""
+        kern, model, cfg = self._kernel, self.model, self.config
+        if isinstance(model, DragModel):
+            tab = model.series()
+            series = (kern.DRAG, tab.coef, tab.terms, tab.per_u, tab.max_u, tab.kmax)
+        else:  # the paper model: closed-form entries, no series
+            series = (kern.PAPER, np.zeros((1, 27)), np.zeros(1, dtype=np.int64), 0.0, np.inf, 0.0)
+        r_acc = max(s * s for s in cfg.noise.accel_sigma_mps2)  # the isotropic bound
+        noise = (sensor_variances(cfg.noise), r_acc, cfg.max_heading_sigma_rad ** 2)
+        return series + (model.k, model.q), noise
+
+    def _run_kernel(self, idx, t_s, z, valid, lost, fq, accepted, late, mask, reason) -> int:
+        (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar) = self._kernel_args
+        return self._kernel.fleet_step(
+            self._x, self._P, self._t, self._active, self._init, self._masked, self._samples, self._stamp,
+            idx, t_s, z, valid, lost,
+            kind, series, terms, per_u, max_u, kmax, k, q, fq,
+            var, r_acc, max_hvar, self.gate_threshold,
+            accepted, late, mask, reason,
+        )
+
+    def _step_compiled(self, idx, t_s, z, valid, lost) -> FleetStepResult:
+        """:meth:`step` by the compiled kernel; vessels without a prior initialise in numpy."""
+        kern = self._kernel
+        idx, t_s, lost = np.ascontiguousarray(idx), np.ascontiguousarray(t_s), np.ascontiguousarray(lost)
+        z, valid = np.ascontiguousarray(z), np.ascontiguousarray(valid)
+        B = idx.size
+        accepted = np.empty(B, dtype=bool)
+        late = np.empty(B, dtype=bool)
+        mask = np.empty((B, 8), dtype=bool)
+        reason = np.empty((B, 8), dtype=np.int8)
+        flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason)
+        if flags < 0:
+            self._raise_kernel_error(flags, idx, t_s)
+        if flags & kern.HAS_DEFERRED:
+            self._step_deferred(idx, t_s, z, valid, lost, accepted, late, mask, reason)
+        if flags & kern.HAS_UNINITIALISED:
+            self._initialise(idx, ~self._init[idx], z.T, valid.T, lost, t_s, accepted)
+        return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason)
+
+    def _step_deferred(self, idx, t_s, z, valid, lost, accepted, late, mask, reason) -> None:
+        """Second kernel pass over the samples it deferred (initialised, not late, not
+        fused: steps beyond the drag series' range) with the model's expm F and Q blocks."""
+        sel = np.flatnonzero(~accepted & ~late & self._init[idx])
+        F, Q = self.model.blocks(t_s[sel] - self._t[idx[sel]])  # (3, 3, axis, n)
+        fq = np.concatenate([F.reshape(9, 3, -1), Q[_UNIQUE_ROWS, _UNIQUE_COLS]])  # (15, axis, n)
+        fq = np.ascontiguousarray(fq.transpose(2, 1, 0))
+        out = (np.empty(sel.size, dtype=bool), np.empty(sel.size, dtype=bool),
+               np.empty((sel.size, 8), dtype=bool), np.empty((sel.size, 8), dtype=np.int8))
+        self._run_kernel(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel], fq, *out)
+        for full, part in zip((accepted, late, mask, reason), out):
+            full[sel] = part
+
+    def _raise_kernel_error(self, code: int, idx: np.ndarray, t_s: np.ndarray) -> None:
+        kern = self._kernel
+        if code == kern.BAD_SLOT:
+            self._check(idx)
+        if code == kern.REPEATED_SLOT:
+            raise EstimatorShapeError("indices must be distinct within one step")
+        dt = t_s - self._t[idx]
+        bad = dt[self._init[idx] & (t_s > self._t[idx]) & ~np.isfinite(dt)]
+        raise EstimatorConfigError(f"dt={bad[:3]} must be finite and >= 0")
+
+    # ------------------------------------------------------------ numpy backend
     def _step_chunk(self, slots, idx, t_s, zT, vT, lost, accepted, late, mask, reason) -> None:
         """One chunk of :meth:`step`; ``slots`` is a slice (contiguous) or ``idx``."""
         ini = self._init[slots]

@@ -26,6 +26,7 @@ contiguous arrays; :meth:`ProcessModel.transition` returns the dense 9×9 pair.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -89,6 +90,34 @@ def van_loan_block(k: float, q: float, dt: float) -> tuple[np.ndarray, np.ndarra
     F = E[3:, 3:].T
     Q = F @ E[:3, 3:]
     return F, 0.5 * (Q + Q.T)
+
+
+@dataclass(frozen=True)
+class SeriesTables:
+    """The drag model's F and Q entries as power series in the time step ``T`` (s).
+
+    Attributes
+    ----------
+    coef : ndarray, (N_TERMS + 5, 27)
+        Entry ``e`` of axis ``a`` is ``Σ_m coef[m, 3 e + a] T**m``; entries ``e`` are F02,
+        F12, F22, then the unique Q entries Q00, Q01, Q02, Q11, Q12, Q22.
+    terms : ndarray of int, (201,)
+        Series terms that bring the truncation error below 1e-17 relative at
+        ``u = kmax T``, at index ``ceil(u * per_u)``; summing ``m < terms + 5`` covers them
+        for every entry (its leading power is at most 5).
+    per_u : float
+        Table entries per unit of ``u``.
+    max_u : float
+        Largest ``u`` the series serves; beyond it :meth:`DragModel.entries` uses expm.
+    kmax : float
+        Largest drag rate of the three axes, 1/s.
+    """
+
+    coef: np.ndarray
+    terms: np.ndarray
+    per_u: float
+    max_u: float
+    kmax: float
 
 
 class ProcessModel(Protocol):
@@ -208,6 +237,19 @@ class DragModel(_BlockModel):
         self._kmax = float(self.k.max())
         self._terms_n = np.array(need)
         self._shifted: dict[int, np.ndarray] = {}
+
+    def series(self) -> SeriesTables:
+        """The Taylor series :meth:`entries` evaluates for ``k_max T <= 2``, as tables.
+
+        For a compiled evaluator of the same entries (:mod:`estimator._kernel`).
+        """
+        coef = np.zeros((_N_TERMS + 5, 27))
+        for e in range(9):
+            p = int(self._base_power9[e])
+            coef[p:p + _N_TERMS, 3 * e:3 * e + 3] = self._At[3 * e:3 * e + 3].T
+        terms = self._terms_n.astype(np.int64)
+        return SeriesTables(coef=coef, terms=terms, per_u=(terms.size - 1) / _SERIES_MAX_U,
+                            max_u=_SERIES_MAX_U, kmax=self._kmax)
 
     def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
         """Non-constant entries of the F and Q blocks, each a (3, B) array (axis, b).

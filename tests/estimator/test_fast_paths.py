@@ -53,9 +53,9 @@ def _run(fleet, slots, rng_seed, steps, order):
         fleet.step(slots[order], t[order], z[order], valid[order], lost[order])
 
 
-def test_contiguous_chunked_and_gathered_steps_agree():
+def test_contiguous_chunked_and_gathered_steps_agree(backend):
     n = 2100  # > 2 chunks
-    a, b = FleetFilter(capacity=n), FleetFilter(capacity=n)
+    a, b = FleetFilter(capacity=n, backend=backend), FleetFilter(capacity=n, backend=backend)
     sa = np.array([a.add() for _ in range(n)])
     sb = np.array([b.add() for _ in range(n)])
     perm = np.random.default_rng(0).permutation(n)  # not contiguous: gather/scatter path

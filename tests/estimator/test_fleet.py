@@ -16,10 +16,10 @@ def _sample(rng, k, n):
     ])
 
 
-def test_fleet_equals_per_vessel_filters():
+def test_fleet_equals_per_vessel_filters(backend):
     rng = np.random.default_rng(3)
     n, steps = 12, 400
-    fleet = FleetFilter(capacity=4)  # also exercises growth
+    fleet = FleetFilter(capacity=4, backend=backend)  # also exercises growth
     slots = np.array([fleet.add() for _ in range(n)])
     single = [VesselFilter() for _ in range(n)]
     t = np.zeros(n)
@@ -56,8 +56,8 @@ def test_fleet_equals_per_vessel_filters():
     assert total["late"] > 0 and total["gate"] > 0 and total["nonfinite"] > 0 and total["lost"] > 0
 
 
-def test_add_remove_and_errors():
-    fleet = FleetFilter()
+def test_add_remove_and_errors(backend):
+    fleet = FleetFilter(backend=backend)
     a, b = fleet.add(np.zeros(9), np.eye(9), 0.0), fleet.add()
     fleet.remove(a)
     assert list(fleet.indices) == [b]
