@@ -69,7 +69,7 @@ def run_case(params: RadioParams, *, boats: int, seed: int, limfjord: bool, max_
     h.run(30.0)
     t_mute = h.t_s
     # Only the declaration after the mute counts (a burst may have declared it lost before).
-    h.on_action = lambda a, t: lost_at.append(t) if isinstance(a, Alive) and a.sysid == silent and not a.alive \
+    h.on_action = lambda a, t: lost_at.append(t) if isinstance(a, Alive) and a.vid == silent and not a.alive \
         else None
     h.muted_boats.add(silent)
     h.run(8.0)

@@ -4,10 +4,14 @@
 
 Starts ``oceano gcs`` as its own process (embedded Zenoh router, no tlog), sends every
 vessel's OCEANO_SAMPLE_BATCH frames over UDP on loopback from this process, and subscribes to
-the fused states over Zenoh from a subscriber process of its own. Each batch's last sample carries its send time (ms since the start
-of the run) as its timestamp, so the latency of a batch is the Zenoh arrival time of the state
-fused from that sample minus its send time: UDP, parsing, fusion and the Zenoh hop together.
-One link carries at most 254 system ids, so the load is at most 254 vessels per GCS link.
+the fused states over Zenoh from a subscriber process of its own. Each batch's last sample
+carries its send time (ms since the start of the run) as its timestamp, so the latency of a
+batch is the Zenoh arrival time of the state fused from that sample minus its send time: UDP,
+parsing, fusion and the Zenoh hop together.
+
+One MAVLink network holds at most 254 system ids, so the vessels are spread over
+``ceil(vessels / 250)`` networks, one UDP link each (``--link udpin:...?network=N``), as a
+fleet of that size would run one radio channel per network.
 """
 
 from __future__ import annotations
@@ -38,12 +42,13 @@ conf = BusConfig.client((sys.argv[1],), fleet="bench").to_zenoh()
 out = open(sys.argv[2], "w", buffering=1)
 def on_state(sample):
     p = json.loads(sample.payload.to_bytes())
-    out.write(f"{p['sysid']} {p['t_s']} {time.time()}\\n")
+    out.write(f"{p['vessel']} {p['t_s']} {time.time()}\\n")
 with zenoh.open(conf) as session:
     session.declare_subscriber("oceano/bench/vessel/*/state", on_state)
     while True:
         time.sleep(1)
 """
+PER_NETWORK = 250
 EPOCH_S = 10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
 
 
@@ -53,28 +58,44 @@ def _cpu_s(pid: int) -> float:
     return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _batch(sysid: int, end_ms: int, batch: int, period_ms: int, rng) -> SampleBatch:
+def _wait_started(pid: int, timeout_s: float = 60.0) -> None:
+    """Wait until the GCS has finished starting (imports, kernel load): its CPU goes idle."""
+    end = time.monotonic() + timeout_s
+    time.sleep(0.5)
+    while time.monotonic() < end:
+        before = _cpu_s(pid)
+        time.sleep(0.3)
+        if _cpu_s(pid) - before < 0.03:
+            return
+    raise SystemExit(f"the GCS (pid {pid}) was still busy starting after {timeout_s:g} s")
+
+
+def _batch(n: int, end_ms: int, batch: int, period_ms: int, rng) -> SampleBatch:
     samples = []
     for k in range(batch):
         t = end_ms - (batch - 1 - k) * period_ms
-        x = 10.0 * sysid + 0.4 * t / 1000
-        samples.append(VesselSample(t, x + rng.normal(0, 0.5), 5.0 + rng.normal(0, 0.5), 2.0, 0.0, 0.0, 0.0,
+        x = 10.0 * n + 0.4 * t / 1000
+        samples.append(VesselSample(t, x + rng.normal(0, 0.5), 5.0 + rng.normal(0, 0.5), 0.4, 0.0, 0.0, 0.0,
                                     0.0, 0.0, Valid.ALL))
     return SampleBatch(tuple(samples))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--vessels", type=int, default=250, help="at most 254: one MAVLink network's system ids")
+    ap.add_argument("--vessels", type=int, default=1000, help="250 per MAVLink network (one UDP link each)")
     ap.add_argument("--rate", type=float, default=5.0, help="samples per second per vessel")
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=20.0)
     args = ap.parse_args()
-    udp, zport = free_udp_port(), free_tcp_port()
-    gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", "--link", f"udpin:127.0.0.1:{udp}",
+    if not 1 <= args.vessels <= PER_NETWORK * 100:
+        raise SystemExit(f"--vessels: 1 to {PER_NETWORK * 100}")
+    networks = -(-args.vessels // PER_NETWORK)
+    ports, zport = [free_udp_port() for _ in range(networks)], free_tcp_port()
+    links = [a for n, port in enumerate(ports) for a in ("--link", f"udpin:127.0.0.1:{port}?network={n}")]
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", *links,
                             "--zenoh-listen", f"tcp/127.0.0.1:{zport}", "--fleet", "bench", "--lost-after", "30"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(1.5)
+    _wait_started(gcs.pid)
     t0 = time.time()
     period_ms = int(1000 / args.rate)
     batch_period = args.batch / args.rate
@@ -87,9 +108,9 @@ def main() -> None:
     rng = np.random.default_rng(0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
-    if not 1 <= args.vessels <= 254:
-        raise SystemExit("--vessels: 1 to 254 (system ids of one MAVLink link)")
-    encs = {i: Encoder(i + 1, 1) for i in range(args.vessels)}
+    # vessel i is system (i % 250) + 1 on network i // 250: vessel id network * 1000 + system id
+    vessels = [(divmod(i, PER_NETWORK)) for i in range(args.vessels)]
+    encs = [Encoder(k + 1, 1) for _, k in vessels]
     sent_samples = 0
     cpu0 = _cpu_s(gcs.pid)
     try:
@@ -104,9 +125,10 @@ def main() -> None:
                 if delay > 0:
                     time.sleep(delay)
                 end_ms = int((time.time() - t0 + EPOCH_S) * 1000)
-                sysid = i + 1
-                ends.add((sysid, end_ms))
-                sock.sendto(encs[i].encode(_batch(sysid, end_ms, args.batch, period_ms, rng)), ("127.0.0.1", udp))
+                network, k = vessels[i]
+                ends.add((network * 1000 + k + 1, end_ms))
+                sock.sendto(encs[i].encode(_batch(i + 1, end_ms, args.batch, period_ms, rng)),
+                            ("127.0.0.1", ports[network]))
                 sent_samples += args.batch
         time.sleep(2.0)
     finally:
@@ -118,14 +140,14 @@ def main() -> None:
         sock.close()
     latencies, received = [], 0
     for line in out_file.read_text().splitlines():
-        sysid, t_s, recv = line.split()
+        vid, t_s, recv = line.split()
         received += 1
-        if (int(sysid), round(float(t_s) * 1000)) in ends:
+        if (int(vid), round(float(t_s) * 1000)) in ends:
             latencies.append(float(recv) - (t0 + float(t_s) - EPOCH_S))
     out_file.unlink()
     lat = np.array(latencies) * 1000
-    print(f"load: {args.vessels} vessels x {args.rate:g} Hz in batches of {args.batch} over UDP for {args.seconds:g} s "
-          "(one datagram per vessel per batch, slots spread over the cycle)")
+    print(f"load: {args.vessels} vessels on {networks} networks x {args.rate:g} Hz in batches of {args.batch} over UDP "
+          f"for {args.seconds:g} s (one datagram per vessel per batch, slots spread over the cycle)")
     print(f"samples sent {sent_samples}, states received over Zenoh {received}, "
           f"lost {max(0, sent_samples - received)} ({max(0, sent_samples - received) / sent_samples:.2%})")
     if lat.size:

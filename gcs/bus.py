@@ -2,7 +2,7 @@
 
 :class:`FleetBus` is a thin wrapper around one zenoh session. The GCS hands it plain dicts
 (one per vessel estimate, path change or link report); the bus adds the ``schema`` field,
-encodes JSON once and puts it on ``oceano/<fleet>/vessel/<sysid>/<kind>`` through a
+encodes JSON once and puts it on ``oceano/<fleet>/vessel/<vessel>/<kind>`` through a
 publisher declared once per key with congestion control *drop*, so a slow or stuck console
 costs the caller (the fusion loop) nothing. The latest payload of every key is kept and
 served by queryables, so a console that joins late gets the whole fleet with one
@@ -18,13 +18,17 @@ a handler that runs on the GCS loop and waits for its result.
 Payload contract (the GCS core builds them; all fields optional except ``schema``; the
 console reads the ones named here and shows ``-`` for what is missing):
 
-- ``oceano.state/1``: ``sysid``, ``kind`` ("oceano" | "standard"), ``t_s``, ``x_m``, ``y_m``
+Every payload names its vessel by ``vessel`` (the vessel id in the key, :mod:`gcs.vessel_id`),
+``network`` and ``sysid`` (its MAVLink system id on that network; equal to ``vessel`` on
+network 0).
+
+- ``oceano.state/1``: ``kind`` ("oceano" | "standard"), ``t_s``, ``x_m``, ``y_m``
   (local ENU), ``lat_deg``, ``lon_deg``, ``speed_mps``, ``heading_rad`` (ENU yaw, CCW from
   east), ``sigma_pos_m`` (or ``sigma_x_m`` and ``sigma_y_m``), ``mission``
   (``current_index``, ``total``, ``progress`` 0..1).
-- ``oceano.path/1``: ``sysid``, ``path_id``, ``points`` (a count, or a list of points),
+- ``oceano.path/1``: ``path_id``, ``points`` (a count, or a list of points),
   ``x_m``, ``y_m``, ``lat_deg``, ``lon_deg``.
-- ``oceano.link/1``: ``sysid``, ``loss`` (fraction 0..1), ``lost``, frame counts, airtime.
+- ``oceano.link/1``: ``loss`` (fraction 0..1), ``lost``, frame counts, airtime.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ from typing import Any, Literal
 
 import zenoh
 
+from gcs import vessel_id
 from gcs.errors import GcsError
 
 #: Payload kinds put per vessel, and the schema each one carries.
@@ -112,11 +117,12 @@ def check_fleet(fleet: str) -> str:
     return fleet
 
 
-def check_sysid(sysid: int) -> int:
-    """Return ``sysid`` if it is a MAVLink system id of a vessel (1..255), else raise."""
-    if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
-        raise BusKeyError(f"sysid={sysid!r}: must be an int in 1..255")
-    return sysid
+def check_vessel(vid: int) -> int:
+    """Return ``vid`` if it is a vessel id (:mod:`gcs.vessel_id`), else raise :class:`BusKeyError`."""
+    try:
+        return vessel_id.check(vid)
+    except vessel_id.VesselIdError as exc:
+        raise BusKeyError(str(exc)) from None
 
 
 def fleet_prefix(fleet: str) -> str:
@@ -124,11 +130,11 @@ def fleet_prefix(fleet: str) -> str:
     return f"{KEY_ROOT}/{check_fleet(fleet)}"
 
 
-def vessel_key(fleet: str, sysid: int, kind: str) -> str:
-    """``oceano/<fleet>/vessel/<sysid>/<kind>`` for ``kind`` in :data:`KINDS` or ``"alive"``."""
+def vessel_key(fleet: str, vid: int, kind: str) -> str:
+    """``oceano/<fleet>/vessel/<vessel id>/<kind>`` for ``kind`` in :data:`KINDS` or ``"alive"``."""
     if kind not in KINDS and kind != ALIVE:
         raise BusKeyError(f"kind={kind!r}: must be one of {KINDS + (ALIVE,)}")
-    return f"{fleet_prefix(fleet)}/vessel/{check_sysid(sysid)}/{kind}"
+    return f"{fleet_prefix(fleet)}/vessel/{check_vessel(vid)}/{kind}"
 
 
 def command_key(fleet: str) -> str:
@@ -137,9 +143,9 @@ def command_key(fleet: str) -> str:
 
 
 def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
-    """Split ``oceano/<fleet>/vessel/<sysid>/<kind>`` into ``(fleet, sysid, kind)``.
+    """Split ``oceano/<fleet>/vessel/<vessel id>/<kind>`` into ``(fleet, vessel id, kind)``.
 
-    Returns None for any other key (including a sysid that is not a decimal integer).
+    Returns None for any other key (including an id that is not a decimal integer).
     """
     parts = str(key).split("/")
     if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "vessel":
@@ -603,27 +609,27 @@ class FleetBus:
 
     # -- vessel data --------------------------------------------------------------
 
-    def key(self, sysid: int, kind: str) -> str:
+    def key(self, vessel: int, kind: str) -> str:
         """The key of one vessel's ``kind`` (``state``, ``path``, ``link`` or ``alive``)."""
-        return vessel_key(self.fleet, sysid, kind)
+        return vessel_key(self.fleet, vessel, kind)
 
-    def put_state(self, sysid: int, state: Mapping[str, Any]) -> None:
-        """Put one fused estimate on ``vessel/<sysid>/state`` (call at every estimate)."""
-        self.put(sysid, "state", state)
+    def put_state(self, vessel: int, state: Mapping[str, Any]) -> None:
+        """Put one fused estimate on ``vessel/<vessel>/state`` (call at every estimate)."""
+        self.put(vessel, "state", state)
 
-    def put_path(self, sysid: int, path: Mapping[str, Any]) -> bool:
-        """Put the planned sub-waypoints on ``vessel/<sysid>/path``.
+    def put_path(self, vessel: int, path: Mapping[str, Any]) -> bool:
+        """Put the planned sub-waypoints on ``vessel/<vessel>/path``.
 
         Returns False (and puts nothing) when the encoded path equals the last one put,
         so the GCS may call this at every plan without flooding consoles.
         """
-        return self.put(sysid, "path", path)
+        return self.put(vessel, "path", path)
 
-    def put_link(self, sysid: int, link: Mapping[str, Any]) -> None:
-        """Put link statistics on ``vessel/<sysid>/link`` (about once a second)."""
-        self.put(sysid, "link", link)
+    def put_link(self, vessel: int, link: Mapping[str, Any]) -> None:
+        """Put link statistics on ``vessel/<vessel>/link`` (about once a second)."""
+        self.put(vessel, "link", link)
 
-    def put(self, sysid: int, kind: str, payload: Mapping[str, Any]) -> bool:
+    def put(self, vessel: int, kind: str, payload: Mapping[str, Any]) -> bool:
         """Encode and put one payload of ``kind``; returns whether it was put.
 
         Never blocks on a slow subscriber: with congestion control *drop*, a put to a
@@ -636,14 +642,14 @@ class FleetBus:
         BusClosedError
             The bus is not open.
         BusKeyError, BusPayloadError
-            Bad ``sysid``/``kind``, or a payload that is not a JSON object of that kind.
+            Bad ``vessel``/``kind``, or a payload that is not a JSON object of that kind.
         """
         session = self._require_open()
         if kind not in KINDS:
             raise BusKeyError(f"kind={kind!r}: must be one of {KINDS}")
-        slot = self._slots.get((kind, sysid))
+        slot = self._slots.get((kind, vessel))
         if slot is None:
-            slot = self._slot(session, kind, sysid)
+            slot = self._slot(session, kind, vessel)
         data, replaced = encode_payload(kind, payload)
         previous = slot.latest
         if kind == "path" and previous is not None and previous[0] == data:
@@ -664,32 +670,32 @@ class FleetBus:
                 self._counts["nonfinite_replaced"] += 1
         return True
 
-    def _slot(self, session: zenoh.Session, kind: str, sysid: int) -> _Slot:
-        key = self.key(sysid, kind)
+    def _slot(self, session: zenoh.Session, kind: str, vessel: int) -> _Slot:
+        key = self.key(vessel, kind)
         with self._lock:
-            slot = self._slots.get((kind, sysid))
+            slot = self._slots.get((kind, vessel))
             if slot is None:
                 publisher = session.declare_publisher(
                     key,
                     encoding=zenoh.Encoding.APPLICATION_JSON,
                     congestion_control=zenoh.CongestionControl.DROP,
                 )
-                slot = self._slots[(kind, sysid)] = _Slot(key, publisher)
+                slot = self._slots[(kind, vessel)] = _Slot(key, publisher)
         return slot
 
-    def latest(self, sysid: int, kind: str) -> dict | None:
+    def latest(self, vessel: int, kind: str) -> dict | None:
         """The last payload put for one vessel and kind, decoded; None if none yet."""
-        slot = self._slots.get((kind, sysid))
+        slot = self._slots.get((kind, vessel))
         if slot is None or slot.latest is None:
             return None
         return json.loads(slot.latest[0])
 
-    def forget(self, sysid: int) -> None:
+    def forget(self, vessel: int) -> None:
         """Drop a vessel's publishers, latest values and token (it left the fleet)."""
-        self.undeclare_alive(sysid)
+        self.undeclare_alive(vessel)
         with self._lock:
-            slots = [self._slots.pop((kind, sysid)) for kind in KINDS
-                     if (kind, sysid) in self._slots]
+            slots = [self._slots.pop((kind, vessel)) for kind in KINDS
+                     if (kind, vessel) in self._slots]
         for slot in slots:
             slot.publisher.undeclare()
 
@@ -718,19 +724,19 @@ class FleetBus:
 
     # -- liveliness -----------------------------------------------------------------
 
-    def declare_alive(self, sysid: int) -> None:
-        """Declare ``vessel/<sysid>/alive`` (the vessel was found). Idempotent."""
+    def declare_alive(self, vessel: int) -> None:
+        """Declare ``vessel/<vessel>/alive`` (the vessel was found). Idempotent."""
         session = self._require_open()
-        key = self.key(sysid, ALIVE)
+        key = self.key(vessel, ALIVE)
         with self._lock:
-            if sysid in self._tokens:
+            if vessel in self._tokens:
                 return
-            self._tokens[sysid] = session.liveliness().declare_token(key)
+            self._tokens[vessel] = session.liveliness().declare_token(key)
 
-    def undeclare_alive(self, sysid: int) -> None:
-        """Withdraw ``vessel/<sysid>/alive`` (the vessel was declared lost). Idempotent."""
+    def undeclare_alive(self, vessel: int) -> None:
+        """Withdraw ``vessel/<vessel>/alive`` (the vessel was declared lost). Idempotent."""
         with self._lock:
-            token = self._tokens.pop(sysid, None)
+            token = self._tokens.pop(vessel, None)
         if token is not None:
             token.undeclare()
 
@@ -745,7 +751,7 @@ class FleetBus:
         """Answer operator commands on ``oceano/<fleet>/command`` (and ``command/<verb>``).
 
         ``handler(payload) -> dict`` gets the decoded JSON object of each query, e.g.
-        ``{"verb": "hold", "sysid": 2}``, and returns the result dict. It runs on a zenoh
+        ``{"verb": "hold", "vessel": 2}``, and returns the result dict. It runs on a zenoh
         thread, not on the caller's asyncio loop: wrap a coroutine function with
         :func:`asyncio_handler`. Whatever it raises becomes an error reply; the queryable
         keeps serving. A query on ``command/<verb>`` without a ``verb`` field gets that
@@ -884,7 +890,7 @@ def send_command(
     fleet : str or None
         Fleet name; None takes the one of ``target`` (a bus or config).
     payload : dict
-        The command, e.g. ``{"verb": "hold", "sysid": 2}``.
+        The command, e.g. ``{"verb": "hold", "vessel": 2}``.
     timeout_s : float
         How long to wait for the reply (s).
 

@@ -13,6 +13,8 @@ Example ``gcs.toml``::
     [[link]]                               # one or more MAVLink endpoints
     url = "udpin:0.0.0.0:14550"            # udpin / udpout / serial:/dev/ttyUSB0:57600
     kind = "oceano"                        # or "standard" (stock autopilots)
+    network = 0                            # a fleet of more than 254 boats: one network per radio
+                                           # channel; vessel id = network * 1000 + system id
 
     signing_key = "fleet.key"              # oceano keys create: every uplink frame is signed
 
@@ -40,7 +42,7 @@ Example ``gcs.toml``::
     window_points = 20
 
     [[mission]]                            # missions assigned when a vessel appears
-    sysid = 1
+    vessel = 1                             # vessel id (or sysid = N: the system id on network 0)
     file = "planner/data/limfjord_mission.toml"   # relative to this file
     offset_m = [0.0, 0.0]
     start = true
@@ -59,6 +61,8 @@ from planner import GeoOrigin
 
 from .errors import GcsError
 from .urls import LinkUrlError, parse_url
+from .vessel_id import MAX_NETWORK, VesselIdError
+from .vessel_id import check as check_vessel
 
 
 class ConfigError(GcsError, ValueError):
@@ -67,13 +71,32 @@ class ConfigError(GcsError, ValueError):
 
 @dataclass(frozen=True)
 class LinkConfig:
+    """One MAVLink endpoint; its system ids belong to ``network`` (see :mod:`gcs.vessel_id`)."""
+
     url: str
     kind: str = "oceano"
+    network: int = 0
+
+    @classmethod
+    def from_arg(cls, text: str, kind: str = "oceano") -> "LinkConfig":
+        """``URL`` or ``URL?network=N`` as the command line writes it; raises :class:`ConfigError`."""
+        url, _, query = text.partition("?")
+        network = 0
+        if query:
+            key, _, value = query.partition("=")
+            if key != "network" or not value.isdigit() or not 0 <= int(value) <= MAX_NETWORK:
+                raise ConfigError(f"link {text!r}: expected URL?network=N with N in 0..{MAX_NETWORK}")
+            network = int(value)
+        try:
+            parse_url(url)
+        except LinkUrlError as exc:
+            raise ConfigError(str(exc)) from exc
+        return cls(url, kind, network)
 
 
 @dataclass(frozen=True)
 class MissionConfig:
-    sysid: int
+    vid: int  # vessel id
     file: str
     offset_m: tuple[float, float] = (0.0, 0.0)
     start: bool = True
@@ -183,7 +206,8 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
             except LinkUrlError as exc:
                 raise ConfigError(f"{lw}.url: {exc}") from exc
             kind = _get(item, "kind", str, lw, "oceano", lambda k: k in ("oceano", "standard"), "oceano or standard")
-            out.append(LinkConfig(url, kind))
+            network = _get(item, "network", int, lw, 0, lambda v: 0 <= v <= MAX_NETWORK, f"0 to {MAX_NETWORK}")
+            out.append(LinkConfig(url, kind, network))
         if not out:
             raise ConfigError(f"{w}: link: at least one link is needed")
         kw["links"] = tuple(out)
@@ -232,14 +256,19 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
             if not isinstance(item, dict):
                 raise ConfigError(f"{mw}: expected a table")
             sysid = _get(item, "sysid", int, mw, None, lambda v: 1 <= v <= 254, "a system id in [1, 254]")
+            vid = _get(item, "vessel", int, mw, sysid)
+            try:
+                vid = None if vid is None else check_vessel(vid)
+            except VesselIdError as exc:
+                raise ConfigError(f"{mw}.vessel: {exc}") from None
             file = _get(item, "file", str, mw)
-            if sysid is None or file is None:
-                raise ConfigError(f"{mw}: needs sysid and file")
+            if vid is None or file is None:
+                raise ConfigError(f"{mw}: needs vessel (or sysid) and file")
             path = _resolve(base, file)
             if not path.exists():
                 raise ConfigError(f"{mw}.file = {file!r}: no such file ({path})")
             off = _get(item, "offset_m", list, mw, [0.0, 0.0], lambda v: len(v) == 2, "[east_m, north_m]")
-            out_m.append(MissionConfig(sysid, str(path), (float(off[0]), float(off[1])),
+            out_m.append(MissionConfig(vid, str(path), (float(off[0]), float(off[1])),
                                        _get(item, "start", bool, mw, True)))
         kw["missions"] = tuple(out_m)
     return GcsConfig(**kw)

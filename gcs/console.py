@@ -20,7 +20,7 @@ from gcs.bus import ALIVE, KINDS, SCHEMAS, check_fleet, parse_vessel_key
 
 _COLUMNS = (
     # (title, width); numbers right-aligned, text left-aligned.
-    ("sysid", 5), ("kind", 8), ("x_m", 9), ("y_m", 9), ("lat_deg", 11), ("lon_deg", 12),
+    ("vessel", 6), ("kind", 8), ("x_m", 9), ("y_m", 9), ("lat_deg", 11), ("lon_deg", 12),
     ("spd_m/s", 7), ("hdg_deg", 7), ("sig_m", 6), ("loss_%", 6), ("mission", 13),
     ("seen_s", 7), ("status", 6),
 )
@@ -29,9 +29,9 @@ _LEFT = {"kind", "status", "mission"}
 
 @dataclass
 class VesselView:
-    """What the console knows about one vessel."""
+    """What the console knows about one vessel (keyed by vessel id, :mod:`gcs.vessel_id`)."""
 
-    sysid: int
+    vessel: int
     state: dict | None = None
     path: dict | None = None
     link: dict | None = None
@@ -84,10 +84,10 @@ class FleetView:
         #: Set by :meth:`presence_synced` once the caller has the full set of tokens.
         self.presence_known = False
 
-    def _vessel(self, sysid: int) -> VesselView:
-        view = self.vessels.get(sysid)
+    def _vessel(self, vid: int) -> VesselView:
+        view = self.vessels.get(vid)
         if view is None:
-            view = self.vessels[sysid] = VesselView(sysid)
+            view = self.vessels[vid] = VesselView(vid)
         return view
 
     def apply(self, key: str, payload: Any, now_s: float, stamp: int | None = None) -> bool:
@@ -101,7 +101,7 @@ class FleetView:
         if parsed is None or parsed[0] != self.fleet or parsed[2] not in KINDS:
             self.ignored["foreign_key"] += 1
             return False
-        _, sysid, kind = parsed
+        _, vid, kind = parsed
         if not isinstance(payload, dict):
             self.ignored["not_object"] += 1
             return False
@@ -109,7 +109,7 @@ class FleetView:
         if schema != SCHEMAS[kind]:
             self.ignored[f"schema:{schema}"] += 1
             return False
-        view = self._vessel(sysid)
+        view = self._vessel(vid)
         if stamp is not None:
             held = view.stamps.get(kind)
             if held is not None and stamp < held:
@@ -122,7 +122,7 @@ class FleetView:
         return True
 
     def liveliness(self, key: str, alive: bool) -> bool:
-        """A liveliness token ``vessel/<sysid>/alive`` appeared (True) or went (False).
+        """A liveliness token ``vessel/<vessel>/alive`` appeared (True) or went (False).
 
         Returns whether the vessel's presence changed (a token learnt twice, from the
         subscriber's history and from a query, changes it once).
@@ -205,7 +205,7 @@ class FleetView:
         kind = (s or {}).get("kind") or (s or {}).get("dialect")
         seen = None if view.last_seen_s is None else max(0.0, now_s - view.last_seen_s)
         return (
-            str(view.sysid),
+            str(view.vessel),
             str(kind)[:8] if kind else "-",
             _fmt(_num(s, "x_m"), ".1f"),
             _fmt(_num(s, "y_m"), ".1f"),

@@ -39,6 +39,7 @@ from .fusion import FusedState, Fusion
 from .linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from .registry import DuplicateSysid, Registry, VesselFound, VesselLost
 from .uplink import CommandUplink, PathUplink, UplinkTiming
+from .vessel_id import STRIDE, VesselIdError, describe, vessel_id
 
 SCHEMA_STATE = "oceano.state/1"
 SCHEMA_PATH = "oceano.path/1"
@@ -46,6 +47,7 @@ SCHEMA_LINK = "oceano.link/1"
 ROVER_MODES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL",
                12: "SMART_RTL", 15: "GUIDED"}
 MODE_AUTO, MODE_HOLD = 10, 4
+SLOT_CHECK_PERIOD_S = 1.0
 
 
 class CommandError(GcsError, ValueError):
@@ -63,13 +65,13 @@ class Send:
 @dataclass(frozen=True)
 class Publish:
     what: str  # "state" | "path" | "link"
-    sysid: int
+    vid: int  # vessel id (gcs.vessel_id)
     payload: dict
 
 
 @dataclass(frozen=True)
 class Alive:
-    sysid: int
+    vid: int
     alive: bool
 
 
@@ -77,7 +79,7 @@ class Alive:
 class Drive:
     """An operation for a standard vessel's MAVSDK shell: ``arm``, or ``mode`` (arg: Rover custom mode)."""
 
-    sysid: int
+    vid: int
     op: str
     arg: int = 0
 
@@ -86,7 +88,7 @@ class Drive:
 class Notice:
     level: str  # "info" | "warning" | "error"
     text: str
-    sysid: int | None = None
+    vid: int | None = None
 
 
 Action = Send | Publish | Alive | Notice | Drive
@@ -134,7 +136,9 @@ class Acked:
 
 @dataclass
 class Vessel:
-    sysid: int
+    """One vessel as the core knows it, keyed by its vessel id (:mod:`gcs.vessel_id`)."""
+
+    vid: int
     kind: str = "oceano"
     mode: int | None = None
     armed: bool = False
@@ -153,6 +157,19 @@ class Vessel:
     bad_decode: int = 0
     last_boot_ms: int = -1
 
+    @property
+    def sysid(self) -> int:
+        """MAVLink system id on the vessel's network (the target of its uplink frames)."""
+        return self.vid % STRIDE
+
+    @property
+    def network(self) -> int:
+        return self.vid // STRIDE
+
+    @property
+    def name(self) -> str:
+        return describe(self.vid)
+
 
 class GcsCore:
     """Sans-IO GCS: see the module docstring."""
@@ -166,21 +183,40 @@ class GcsCore:
         self._parsers: dict[str, FrameParser] = {}
         # With a fleet key every uplink frame is signed (MAVLink 2 signing); boats with the key
         # refuse anything unsigned, signed with another key, or replayed.
-        self._encoder = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID, signing_key=signing_key)
-        self.plan: ChannelPlan | None = None
-        self._plan_id = 0
-        self._next_cycle_s: float | None = None
-        self._rr = 0  # round-robin start of the uplink
+        self._signing_key = signing_key
+        self._encoders: dict[int, Encoder] = {}  # per network: each channel sees its own sequence
+        self._link_network: dict[str, int] = {}
+        # One radio channel per network, each with its own time-division plan and cycle.
+        self.plans: dict[int, ChannelPlan] = {}
+        self._plan_ids: dict[int, int] = {}
+        self._plan_keys: dict[int, tuple] = {}
+        self._next_cycle_s: dict[int, float] = {}
+        self._rr: dict[int, int] = {}  # round-robin start of each network's uplink
+        self._next_slot_check_s = -math.inf
+        self._next_link_pub_s = -math.inf
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
-        self._plan_key: tuple = ()
         self._standard_seq: dict[int, int] = {}
         self.stats = {"frames": 0, "bad_frames": 0, "samples": 0, "decode_errors": 0, "uplink_bytes": 0,
                       "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0}
 
     # -------------------------------------------------------------------- links
-    def add_link(self, name: str, datagram: bool = True) -> None:
+    def add_link(self, name: str, datagram: bool = True, network: int = 0) -> None:
+        """A MAVLink link; its system ids are those of ``network`` (see :mod:`gcs.vessel_id`)."""
         self._parsers[name] = FrameParser(datagram=datagram)
+        self._link_network[name] = network
+
+    @property
+    def plan(self) -> ChannelPlan | None:
+        """Network 0's channel plan (the only one of a single-channel fleet); see :attr:`plans`."""
+        return self.plans.get(0)
+
+    def _encoder(self, network: int) -> Encoder:
+        enc = self._encoders.get(network)
+        if enc is None:
+            enc = self._encoders[network] = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID,
+                                                    signing_key=self._signing_key)
+        return enc
 
     def parser(self, link: str) -> FrameParser:
         if link not in self._parsers:
@@ -237,24 +273,26 @@ class GcsCore:
         return self.config.standard_bytes_per_s
 
     def ingest_samples(self, sysid: int, samples: list[dm.VesselSample], now_s: float, kind: str = "standard",
-                       link: str = "mavsdk", heartbeat: dict | None = None) -> list[Action]:
+                       link: str = "mavsdk", heartbeat: dict | None = None, network: int = 0) -> list[Action]:
         """Samples (and heartbeat facts) of a vessel that did not come in oceano frames.
 
-        Registers the vessel (under the pseudo link ``link``) as a frame would, takes
-        ``heartbeat`` (``mode``, ``armed``, ``system_status``, ``mav_type``), and queues the
-        samples for the next :meth:`flush`. A boot clock that went back by more than 10 s
-        restarts the vessel's estimate, as for oceano boats.
+        Registers system ``sysid`` of ``network`` (under the pseudo link ``link``) as a frame
+        would, takes ``heartbeat`` (``mode``, ``armed``, ``system_status``, ``mav_type``), and
+        queues the samples for the next :meth:`flush`. A boot clock that went back by more
+        than 10 s restarts the vessel's estimate, as for oceano boats.
         """
-        if not isinstance(sysid, int) or not 1 <= sysid <= 254 or sysid == dm.GCS_SYSTEM_ID:
-            raise CommandError(f"sysid={sysid!r}: a vessel system id must be in [1, 254]")
+        try:
+            vid = vessel_id(network, sysid)
+        except VesselIdError as exc:
+            raise CommandError(str(exc)) from None
         actions: list[Action] = []
-        seq = self._standard_seq.get(sysid, -1) + 1
-        self._standard_seq[sysid] = seq
-        v = self.vessels.get(sysid)
+        seq = self._standard_seq.get(vid, -1) + 1
+        self._standard_seq[vid] = seq
+        v = self.vessels.get(vid)
         if v is None:
-            v = self.vessels[sysid] = Vessel(sysid, kind=kind)
+            v = self.vessels[vid] = Vessel(vid, kind=kind)
         v.kind = kind
-        for ev in self.registry.seen(sysid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind):
+        for ev in self.registry.seen(vid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind):
             actions.extend(self._registry_event(ev, now_s))
         if heartbeat:
             v.mode = heartbeat.get("mode", v.mode)
@@ -264,10 +302,10 @@ class GcsCore:
         if samples:
             first = min(s.time_boot_ms for s in samples)
             if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
-                self.fusion.reset(sysid)
-                actions.append(Notice("warning", f"vessel {sysid} clock went back: estimate restarted", sysid))
+                self.fusion.reset(vid)
+                actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", vid))
             v.last_boot_ms = max(s.time_boot_ms for s in samples)
-            self._pending.setdefault(sysid, []).extend(samples)
+            self._pending.setdefault(vid, []).extend(samples)
         return actions
 
     def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
@@ -278,9 +316,10 @@ class GcsCore:
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mav.MAV_TYPE_GCS:
             return
         self.stats["frames"] += 1
-        for ev in self.registry.seen(f.sysid, f.compid, f.seq, link, addr, now_s):
+        vid = self._link_network.get(link, 0) * STRIDE + f.sysid  # system ids 1..254 here
+        for ev in self.registry.seen(vid, f.compid, f.seq, link, addr, now_s):
             actions.extend(self._registry_event(ev, now_s))
-        v = self.vessels.get(f.sysid)
+        v = self.vessels.get(vid)
         if v is None or v.kind != "oceano":
             return  # a standard vessel's frames on an oceano link: MAVSDK reads its own link
         try:
@@ -294,18 +333,17 @@ class GcsCore:
                 samples = value.samples if isinstance(value, dm.SampleBatch) else (value,)
                 first = samples[0].time_boot_ms
                 if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
-                    self.fusion.reset(v.sysid)  # the vessel rebooted: its clock started again
-                    actions.append(Notice("warning", f"vessel {v.sysid} clock went back: estimate restarted",
-                                          v.sysid))
+                    self.fusion.reset(vid)  # the vessel rebooted: its clock started again
+                    actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", vid))
                 v.last_boot_ms = samples[-1].time_boot_ms
-                pending.setdefault(v.sysid, []).extend(samples)
+                pending.setdefault(vid, []).extend(samples)
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 ack = dm.PathAck.from_mavlink(msg)
                 if v.path is not None:
                     before = (v.path.held_end, v.path.current_index)
                     v.path.on_ack(ack, now_s)
                     if (v.path.held_end, v.path.current_index) != before:
-                        self.dirty.add(v.sysid)
+                        self.dirty.add(vid)
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK:
                 ack = dm.UplinkAck.from_mavlink(msg)
                 for item in v.setup:
@@ -321,25 +359,25 @@ class GcsCore:
             elif msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
                 if v.commands is not None and v.commands.on_ack(msg.command, msg.result):
                     if msg.result != mav.MAV_RESULT_ACCEPTED:
-                        actions.append(Notice("warning", f"vessel {v.sysid} refused command {msg.command}: "
-                                                         f"result {msg.result}", v.sysid))
+                        actions.append(Notice("warning", f"{v.name} refused command {msg.command}: "
+                                                         f"result {msg.result}", vid))
             elif msgid == mav.MAVLINK_MSG_ID_MISSION_ITEM_REACHED:
                 v.reached = max(v.reached, msg.seq)
         except DialectError as exc:
             v.bad_decode += 1
             self.stats["decode_errors"] += 1
-            actions.append(Notice("warning", f"vessel {v.sysid}: {exc}", v.sysid))
+            actions.append(Notice("warning", f"{v.name}: {exc}", vid))
 
     def _fuse(self, pending: dict[int, list[dm.VesselSample]]) -> list[Action]:
         actions: list[Action] = []
-        for sysid, samples in pending.items():
+        for vid, samples in pending.items():
             samples.sort(key=lambda s: s.time_boot_ms)
-            self.vessels[sysid].samples += len(samples)
+            self.vessels[vid].samples += len(samples)
             self.stats["samples"] += len(samples)
         for state in self.fusion.fuse(pending):
-            v = self.vessels[state.sysid]
+            v = self.vessels[state.vid]
             v.fused = state
-            actions.append(Publish("state", state.sysid, self.state_payload(v)))
+            actions.append(Publish("state", state.vid, self.state_payload(v)))
         return actions
 
     def _same_origin(self, o: dm.Origin) -> bool:
@@ -349,34 +387,32 @@ class GcsCore:
     # ----------------------------------------------------------------- registry
     def _registry_event(self, ev, now_s: float) -> list[Action]:
         if isinstance(ev, VesselFound):
-            v = self.vessels.setdefault(ev.sysid, Vessel(ev.sysid))
-            self.dirty.add(ev.sysid)
+            v = self.vessels.setdefault(ev.vid, Vessel(ev.vid))
+            self.dirty.add(ev.vid)
+            found = "found again" if ev.again else "found"
             if v.kind != "oceano":
-                out = [Alive(ev.sysid, True),
-                       Notice("info", f"{v.kind} vessel {ev.sysid} {'found again' if ev.again else 'found'}",
-                              ev.sysid)]
-                if self._plan_key != self._traffic_key(now_s):
-                    out += self._replan(now_s)
+                out = [Alive(ev.vid, True), Notice("info", f"{v.kind} {v.name} {found}", ev.vid)]
+                if self._plan_keys.get(v.network) != self._traffic_keys(now_s).get(v.network):
+                    out += self._replan(now_s, v.network)
                 return out
             if v.commands is None:
-                v.commands = CommandUplink(ev.sysid, timing=self.config.timing)
+                v.commands = CommandUplink(v.sysid, timing=self.config.timing)
             self._queue_origin(v)
-            out: list[Action] = [Alive(ev.sysid, True),
-                                 Notice("info", f"vessel {ev.sysid} {'found again' if ev.again else 'found'}",
-                                        ev.sysid)]
-            if self.plan is None or self.plan.slot_of(ev.sysid) is None:
-                out += self._replan(now_s)
+            out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
+            plan = self.plans.get(v.network)
+            if plan is None or plan.slot_of(v.sysid) is None:
+                out += self._replan(now_s, v.network)
             else:
                 self._queue_plan(v)  # it kept its slot; it may have rebooted and forgotten it
             return out
         if isinstance(ev, VesselLost):
             # The slot stays reserved for a while: a vessel behind a lossy link comes back, and
             # re-planning the whole channel on every silence would make every vessel re-sync.
-            return [Alive(ev.sysid, False),
-                    Notice("warning", f"vessel {ev.sysid} lost: silent for {ev.silent_s:.1f} s", ev.sysid)]
+            return [Alive(ev.vid, False),
+                    Notice("warning", f"{describe(ev.vid)} lost: silent for {ev.silent_s:.1f} s", ev.vid)]
         if isinstance(ev, DuplicateSysid):
             self.stats["duplicates"] += 1
-            return [Notice("error", ev.detail, ev.sysid)]
+            return [Notice("error", ev.detail, ev.vid)]
         return []
 
     def _queue_origin(self, v: Vessel) -> None:
@@ -387,47 +423,45 @@ class GcsCore:
                              mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0))
 
     def _queue_plan(self, v: Vessel) -> None:
-        if self.plan is None or self.plan.slot_of(v.sysid) is None:
+        plan = self.plans.get(v.network)
+        if plan is None or plan.slot_of(v.sysid) is None:
             return
         v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
-        v.setup.append(Acked(self.plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN,
-                             self.plan.plan_id))
+        v.setup.append(Acked(plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
 
-    def _planned(self, now_s: float) -> list[int]:
-        """Vessels that hold a slot: those heard within ``release_slot_after_s``."""
+    def _traffic(self, now_s: float) -> dict[int, list[VesselTraffic]]:
+        """Per network, the vessels that hold a slot: those heard within ``release_slot_after_s``."""
         keep = self.config.release_slot_after_s
-        return sorted(r.sysid for r in self.registry.vessels.values() if now_s - r.last_seen_s <= keep)
-
-    def _traffic(self, now_s: float) -> list[VesselTraffic]:
-        out = []
-        for s in self._planned(now_s):
-            v = self.vessels.get(s)
+        out: dict[int, list[VesselTraffic]] = {}
+        for vid in sorted(r.vid for r in self.registry.vessels.values() if now_s - r.last_seen_s <= keep):
+            network, sysid = divmod(vid, STRIDE)
+            v = self.vessels.get(vid)
             if v is not None and v.kind != "oceano":
-                out.append(VesselTraffic(s, "standard", self.standard_bytes_per_s))
+                out.setdefault(network, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
             else:
-                out.append(VesselTraffic(s))
+                out.setdefault(network, []).append(VesselTraffic(sysid))
         return out
 
-    def _traffic_key(self, now_s: float) -> tuple:
-        return tuple((t.sysid, t.kind) for t in self._traffic(now_s))
+    def _traffic_keys(self, now_s: float) -> dict[int, tuple]:
+        return {n: tuple((t.sysid, t.kind) for t in ts) for n, ts in self._traffic(now_s).items()}
 
-    def _replan(self, now_s: float) -> list[Action]:
-        active = self._traffic(now_s)
-        self._plan_key = tuple((t.sysid, t.kind) for t in active)
-        self._plan_id = self._plan_id % 65535 + 1
+    def _replan(self, now_s: float, network: int) -> list[Action]:
+        active = self._traffic(now_s).get(network, [])
+        self._plan_keys[network] = tuple((t.sysid, t.kind) for t in active)
+        plan_id = self._plan_ids[network] = self._plan_ids.get(network, 0) % 65535 + 1
+        where = f" on network {network}" if network else ""
         try:
             plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
                                 cycle_s=self.config.cycle_s, uplink_reserve=self.config.uplink_reserve,
-                                plan_id=self._plan_id)
+                                plan_id=plan_id)
         except LinkPlanError as exc:
-            return [Notice("error", str(exc))]
-        self.plan = plan
-        if self._next_cycle_s is None:
-            self._next_cycle_s = now_s
+            return [Notice("error", f"{exc}{where}")]
+        self.plans[network] = plan
+        self._next_cycle_s.setdefault(network, now_s)
         for slot in plan.slots:
-            self._queue_plan(self.vessels[slot.sysid])
+            self._queue_plan(self.vessels[network * STRIDE + slot.sysid])
         std = len(active) - len(plan.slots)
-        return [Notice("info", f"link plan {plan.plan_id}: {len(plan.slots)} vessels"
+        return [Notice("info", f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
                                + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
                                + f", {plan.rate_hz:g} Hz, "
                                f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
@@ -435,58 +469,72 @@ class GcsCore:
 
     # --------------------------------------------------------------------- tick
     def tick(self, now_s: float) -> list[Action]:
-        """Timers: lost vessels, the cycle's beacon and uplink, link statistics."""
+        """Timers: lost vessels, each network's cycle (beacon and uplink), link statistics."""
         actions: list[Action] = []
         for ev in self.registry.tick(now_s):
             actions.extend(self._registry_event(ev, now_s))
-        if self.plan is not None and self._plan_key != self._traffic_key(now_s):
-            actions.extend(self._replan(now_s))  # a vessel silent for long gives its slot back
-        if self.plan is not None and self._next_cycle_s is not None and now_s >= self._next_cycle_s:
-            # Keep the cycle's phase; skip whole cycles if the caller was late.
-            missed = math.floor((now_s - self._next_cycle_s) / self.plan.cycle_s)
-            self._next_cycle_s += (missed + 1) * self.plan.cycle_s
-            actions.extend(self._cycle(now_s))
-        for v in self.vessels.values():
-            if v.sysid not in self.registry.vessels:
-                continue  # restored from the store, not heard since: no link to report on
-            if now_s - v.last_link_pub >= self.config.link_stats_period_s:
-                v.last_link_pub = now_s
-                actions.append(Publish("link", v.sysid, self.link_payload(v, now_s)))
+        if self.plans and now_s >= self._next_slot_check_s:
+            # Slots are released after tens of seconds of silence: a check a second is plenty, and
+            # with a thousand vessels one costs about a millisecond.
+            self._next_slot_check_s = now_s + SLOT_CHECK_PERIOD_S
+            keys = self._traffic_keys(now_s)
+            for network in list(self.plans):
+                if self._plan_keys.get(network) != keys.get(network, ()):
+                    actions.extend(self._replan(now_s, network))  # a vessel silent for long gives its slot back
+        for network, plan in self.plans.items():
+            due = self._next_cycle_s.get(network)
+            if due is not None and now_s >= due:
+                # Keep the cycle's phase; skip whole cycles if the caller was late.
+                missed = math.floor((now_s - due) / plan.cycle_s)
+                self._next_cycle_s[network] = due + (missed + 1) * plan.cycle_s
+                actions.extend(self._cycle(now_s, network))
+        if now_s >= self._next_link_pub_s:
+            period = self.config.link_stats_period_s
+            due = now_s + period  # a vessel found meanwhile waits at most a period for its first report
+            for v in self.vessels.values():
+                if v.vid not in self.registry.vessels:
+                    continue  # restored from the store, not heard since: no link to report on
+                if now_s - v.last_link_pub >= period:
+                    v.last_link_pub = now_s
+                    actions.append(Publish("link", v.vid, self.link_payload(v, now_s)))
+                due = min(due, v.last_link_pub + period)
+            self._next_link_pub_s = due
         return actions
 
-    def _destinations(self) -> list[tuple[str, object]]:
+    def _destinations(self, network: int) -> list[tuple[str, object]]:
         seen: dict[tuple[str, str], tuple[str, object]] = {}
         for r in self.registry.active():
-            if r.kind != "oceano":
+            if r.kind != "oceano" or r.vid // STRIDE != network:
                 continue
             seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
         return list(seen.values())
 
     def _send_to(self, v: Vessel, data: bytes) -> Send | None:
-        rec = self.registry.vessels.get(v.sysid)
+        rec = self.registry.vessels.get(v.vid)
         if rec is None:
             return None
         self.stats["uplink_bytes"] += len(data)
         self.stats["uplink_frames"] += 1
         return Send(rec.link, rec.addr, data)
 
-    def _cycle(self, now_s: float) -> list[Action]:
-        assert self.plan is not None
+    def _cycle(self, now_s: float, network: int) -> list[Action]:
+        plan = self.plans[network]
         actions: list[Action] = []
-        beacon = self._encoder.encode(mav.MAVLink_heartbeat_message(
+        beacon = self._encoder(network).encode(mav.MAVLink_heartbeat_message(
             mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3))
         self.stats["beacons"] += 1
-        for link, addr in self._destinations():
+        for link, addr in self._destinations(network):
             actions.append(Send(link, addr, beacon))
-        budget = self.plan.uplink_bytes_per_cycle
-        bps = self.plan.bytes_per_s
-        vessels = [self.vessels[r.sysid] for r in self.registry.active()
-                   if r.sysid in self.vessels and self.vessels[r.sysid].kind == "oceano"]
+        budget = plan.uplink_bytes_per_cycle
+        bps = plan.bytes_per_s
+        vessels = [v for v in (self.vessels.get(r.vid) for r in self.registry.active() if r.vid // STRIDE == network)
+                   if v is not None and v.kind == "oceano"]
         if not vessels:
             return actions
         # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
-        start = self._rr % len(vessels)
-        self._rr += 1
+        rr = self._rr.get(network, 0)
+        start = rr % len(vessels)
+        self._rr[network] = rr + 1
         order = vessels[start:] + vessels[:start]
         progress = True
         while progress and budget > 0:
@@ -495,7 +543,7 @@ class GcsCore:
                 frame, events = self._next_uplink(v, now_s, budget, bps)
                 for e in events:
                     self.stats["uplink_failures"] += 1
-                    actions.append(Notice("warning", f"vessel {e.sysid}: {e.what}", e.sysid))
+                    actions.append(Notice("warning", f"{v.name}: {e.what}", v.vid))
                 if frame is None:
                     continue
                 budget -= len(frame)
@@ -508,30 +556,32 @@ class GcsCore:
         return actions
 
     def _next_uplink(self, v: Vessel, now_s: float, budget: int, bps: float) -> tuple[bytes | None, list]:
-        cycle = self.plan.cycle_s if self.plan else self.config.cycle_s
+        plan = self.plans.get(v.network)
+        cycle = plan.cycle_s if plan else self.config.cycle_s
         timing = self.config.timing
+        encoder = self._encoder(v.network)
         for item in v.setup:
             if now_s - item.sent_at >= timing.timeout(cycle, 0.05):
-                data = self._encoder.encode(item.message)
+                data = encoder.encode(item.message)
                 if len(data) > budget:
                     return None, []
                 item.sent_at = now_s
                 item.retries += 1
                 return data, []
-        if self.plan is not None and v.plan_id_acked != self.plan.plan_id:
+        if plan is not None and v.plan_id_acked != plan.plan_id:
             # Until the vessel keeps to its slot the channel is contended: only the setup goes.
             return None, []
         if v.commands is not None:
             msg, events = v.commands.next_frame(now_s, cycle, 0.05)
             if msg is not None:
-                return self._encoder.encode(msg), events
+                return encoder.encode(msg), events
             if events:
                 return None, events
         origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
         if v.path is not None and not origin_pending:  # local points mean nothing without our origin
             window, events = v.path.next_frame(now_s, cycle, 128 / bps)
             if window is not None:
-                return self._encoder.encode(window), events
+                return encoder.encode(window), events
             return None, events
         return None, []
 
@@ -541,7 +591,8 @@ class GcsCore:
         assert s is not None
         lat, lon = self._geodetic(s.x_m, s.y_m)
         payload = {
-            "schema": SCHEMA_STATE, "fleet": self.config.fleet, "sysid": v.sysid, "kind": v.kind,
+            "schema": SCHEMA_STATE, "fleet": self.config.fleet, "vessel": v.vid, "network": v.network,
+            "sysid": v.sysid, "kind": v.kind,
             "t_s": round(s.t_s, 3), "x_m": round(float(s.x_m), 3), "y_m": round(float(s.y_m), 3),
             "lat_deg": round(lat, 8), "lon_deg": round(lon, 8),
             "vx_mps": round(float(s.vx_mps), 3), "vy_mps": round(float(s.vy_mps), 3),
@@ -560,20 +611,22 @@ class GcsCore:
         return payload
 
     def link_payload(self, v: Vessel, now_s: float) -> dict:
-        rec = self.registry.vessels[v.sysid]
-        slot = self.plan.slot_of(v.sysid) if self.plan else None
-        counts = self.fusion.counts(v.sysid)
+        rec = self.registry.vessels[v.vid]
+        plan = self.plans.get(v.network)
+        slot = plan.slot_of(v.sysid) if plan else None
+        counts = self.fusion.counts(v.vid)
         out = {
-            "schema": SCHEMA_LINK, "fleet": self.config.fleet, "sysid": v.sysid, "kind": v.kind,
+            "schema": SCHEMA_LINK, "fleet": self.config.fleet, "vessel": v.vid, "network": v.network,
+            "sysid": v.sysid, "kind": v.kind,
             "frames": rec.frames, "frames_missing": rec.seq_lost, "loss": round(rec.loss, 4),
             "last_seen_s": round(now_s - rec.last_seen_s, 3), "lost": rec.lost, "duplicate_id": rec.duplicate,
             "samples": v.samples, "decode_errors": v.bad_decode,
             "masked": {k: counts[k] for k in ("lost", "invalid", "nonfinite", "no_heading", "gate") if k in counts},
             "late_samples": counts.get("late", 0),
             "slot": None if slot is None else {"start_s": slot.start_s, "len_s": slot.len_s,
-                                               "cycle_s": self.plan.cycle_s,
-                                               "airtime_share": round(slot.len_s / self.plan.cycle_s, 4)},
-            "plan_acked": v.plan_id_acked == (self.plan.plan_id if self.plan else -2),
+                                               "cycle_s": plan.cycle_s,
+                                               "airtime_share": round(slot.len_s / plan.cycle_s, 4)},
+            "plan_acked": v.plan_id_acked == (plan.plan_id if plan else -2),
         }
         if v.path is not None:
             out["uplink"] = {"windows_sent": v.path.windows_sent, "windows_acked": v.path.windows_acked,
@@ -606,29 +659,29 @@ class GcsCore:
         return float(lon_e) - o.lon_deg, float(lat_n) - o.lat_deg
 
     # ------------------------------------------------------------------ missions
-    def assign_path(self, sysid: int, waypoints_xy_m: np.ndarray, *, closed: bool = False,
+    def assign_path(self, vid: int, waypoints_xy_m: np.ndarray, *, closed: bool = False,
                     limits: VehicleLimits | None = None, spacing_m: float | None = None,
                     geofence=None) -> list[Action]:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
-        v = self._vessel(sysid)
+        v = self._vessel(vid)
         try:
             path = plan_path(self._join(v, np.asarray(waypoints_xy_m, float)), limits or self.config.limits,
                              spacing_m=spacing_m or self.config.spacing_m, closed=closed)
         except PlannerError as exc:
-            raise CommandError(f"vessel {sysid}: mission cannot be flown: {exc}") from exc
+            raise CommandError(f"vessel {vid}: mission cannot be flown: {exc}") from exc
         if geofence is not None:
             from planner import check_geofence
 
             try:
                 check_geofence(path, geofence)
             except PlannerError as exc:
-                raise CommandError(f"vessel {sysid}: {exc}") from exc
+                raise CommandError(f"vessel {vid}: {exc}") from exc
         return self._install(v, path)
 
-    def assign_mission_file(self, sysid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
+    def assign_mission_file(self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
                             ) -> list[Action]:
         """Plan a mission file (TOML or GeoJSON) for a vessel, in the fleet's local frame."""
-        v = self._vessel(sysid)
+        v = self._vessel(vid)
         try:
             mission = load_mission(mission_path)
         except (PlannerError, OSError) as exc:
@@ -641,7 +694,7 @@ class GcsCore:
         try:
             path = plan_path(wps, mission.limits, spacing_m=self.config.spacing_m, closed=mission.closed)
         except PlannerError as exc:
-            raise CommandError(f"vessel {sysid}: mission {mission_path} cannot be flown: {exc}") from exc
+            raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}") from exc
         return self._install(v, path)
 
     def _join(self, v: Vessel, waypoints: np.ndarray) -> np.ndarray:
@@ -677,18 +730,19 @@ class GcsCore:
         else:
             v.path = PathUplink(v.sysid, pid, points, window_points=self.config.window_points,
                                 lookahead_points=self.config.lookahead_points, timing=self.config.timing)
-        self.dirty.add(v.sysid)
+        self.dirty.add(v.vid)
         lat, lon = self._geodetic_arrays(path.x_m, path.y_m)
         v.path_payload = {
-            "schema": SCHEMA_PATH, "fleet": self.config.fleet, "sysid": v.sysid, "path_id": pid,
+            "schema": SCHEMA_PATH, "fleet": self.config.fleet, "vessel": v.vid, "network": v.network,
+            "sysid": v.sysid, "path_id": pid,
             "spacing_m": path.spacing_m, "length_m": round(float(path.length_m), 2), "points": len(points),
             "x_m": np.round(path.x_m, 2).tolist(), "y_m": np.round(path.y_m, 2).tolist(),
             "lat_deg": np.round(lat, 7).tolist(), "lon_deg": np.round(lon, 7).tolist(),
             "speed_mps": np.round(path.speed_mps, 2).tolist(), "notes": list(path.notes),
         }
-        return [Publish("path", v.sysid, v.path_payload),
-                Notice("info", f"vessel {v.sysid}: path {pid}, {len(points)} sub-waypoints, "
-                               f"{path.length_m:.0f} m", v.sysid)]
+        return [Publish("path", v.vid, v.path_payload),
+                Notice("info", f"{v.name}: path {pid}, {len(points)} sub-waypoints, "
+                               f"{path.length_m:.0f} m", v.vid)]
 
     def _geodetic_arrays(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         from planner import to_geodetic
@@ -696,29 +750,29 @@ class GcsCore:
         lat, lon = to_geodetic(np.asarray(x), np.asarray(y), self.config.origin)
         return np.asarray(lat), np.asarray(lon)
 
-    def _vessel(self, sysid: object) -> Vessel:
-        if not isinstance(sysid, int) or isinstance(sysid, bool):
-            raise CommandError(f"sysid={sysid!r}: expected a vessel system id (integer)")
-        v = self.vessels.get(sysid)
+    def _vessel(self, vid: object) -> Vessel:
+        if not isinstance(vid, int) or isinstance(vid, bool):
+            raise CommandError(f"vessel={vid!r}: expected a vessel id (an integer: the system id on network 0)")
+        v = self.vessels.get(vid)
         if v is None:
             known = sorted(self.vessels) or "none yet"
-            raise CommandError(f"vessel {sysid} is not known (known: {known})")
+            raise CommandError(f"vessel {vid} is not known (known: {known})")
         return v
 
-    def start(self, sysid: int) -> list[Action]:
+    def start(self, vid: int) -> list[Action]:
         """Arm and switch to AUTO (queued; for a standard vessel, :class:`Drive` actions)."""
-        v = self._vessel(sysid)
+        v = self._vessel(vid)
         if v.kind != "oceano":
-            return [Drive(sysid, "arm"), Drive(sysid, "mode", MODE_AUTO)]
+            return [Drive(vid, "arm"), Drive(vid, "mode", MODE_AUTO)]
         assert v.commands is not None
         v.commands.submit(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         v.commands.submit(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODE_AUTO)
         return []
 
-    def set_mode(self, sysid: int, mode: int) -> list[Action]:
-        v = self._vessel(sysid)
+    def set_mode(self, vid: int, mode: int) -> list[Action]:
+        v = self._vessel(vid)
         if v.kind != "oceano":
-            return [Drive(sysid, "mode", mode)]
+            return [Drive(vid, "mode", mode)]
         assert v.commands is not None
         v.commands.submit(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
         return []
@@ -731,34 +785,36 @@ class GcsCore:
         verb = request.get("verb")
         actions: list[Action] = []
         if verb == "status":
+            plans = {str(n): {"plan_id": p.plan_id, "cycle_s": p.cycle_s, "rate_hz": p.rate_hz,
+                              "utilisation": round(p.utilisation, 3), "vessels": len(p.slots)}
+                     for n, p in sorted(self.plans.items())}
             return {"vessels": [self._status(v, now_s) for v in self.vessels.values()],
-                    "plan": None if self.plan is None else {"plan_id": self.plan.plan_id, "cycle_s": self.plan.cycle_s,
-                                                            "rate_hz": self.plan.rate_hz,
-                                                            "utilisation": round(self.plan.utilisation, 3)},
-                    "stats": dict(self.stats)}, actions
+                    "plan": plans.get("0"), "plans": plans, "stats": dict(self.stats)}, actions
         if verb == "assign":
-            sysid = request.get("sysid")
+            vid = self._target(request)
             if "mission" in request:
-                actions = self.assign_mission_file(sysid, str(request["mission"]),
+                actions = self.assign_mission_file(vid, str(request["mission"]),
                                                    tuple(request.get("offset_m", (0.0, 0.0))))
             elif "waypoints" in request:
                 wps = np.asarray(request["waypoints"], dtype=float)
                 if wps.ndim != 2 or wps.shape[1] != 2:
                     raise CommandError(f"waypoints: expected [[x_m, y_m], ...], got shape {wps.shape}")
-                actions = self.assign_path(sysid, wps, closed=bool(request.get("closed", False)))
+                actions = self.assign_path(vid, wps, closed=bool(request.get("closed", False)))
             else:
                 raise CommandError("assign needs 'mission' (a mission file) or 'waypoints' ([[x_m, y_m], ...])")
             if request.get("start"):
-                actions = list(actions) + self.start(sysid)
-            v = self.vessels[sysid]
-            return {"sysid": sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
+                actions = list(actions) + self.start(vid)
+            v = self.vessels[vid]
+            return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
         if verb == "start":
-            actions = self.start(request.get("sysid"))
-            return {"sysid": request["sysid"], "queued": ["arm", "mode AUTO"]}, actions
+            vid = self._target(request)
+            actions = self.start(vid)
+            return {"vessel": vid, "sysid": vid % STRIDE, "queued": ["arm", "mode AUTO"]}, actions
         if verb in ("hold", "resume"):
             mode = MODE_HOLD if verb == "hold" else MODE_AUTO
-            actions = self.set_mode(request.get("sysid"), mode)
-            return {"sysid": request["sysid"], "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
+            vid = self._target(request)
+            actions = self.set_mode(vid, mode)
+            return {"vessel": vid, "sysid": vid % STRIDE, "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
         if verb == "set_rates":
             rate = request.get("rate_hz", self.config.rate_hz)
             cycle = request.get("cycle_s", self.config.cycle_s)
@@ -767,13 +823,25 @@ class GcsCore:
             from dataclasses import replace
 
             self.config = replace(self.config, rate_hz=float(rate), cycle_s=float(cycle))
-            actions = self._replan(now_s)
-            return {"rate_hz": self.plan.rate_hz, "cycle_s": self.plan.cycle_s, "plan_id": self.plan.plan_id}, actions
+            actions = []
+            for network in sorted({0} | set(self.plans) | set(self._traffic(now_s))):
+                actions += self._replan(now_s, network)
+            failed = [a.text for a in actions if isinstance(a, Notice) and a.level == "error"]
+            if failed:
+                raise CommandError(f"set_rates: rate_hz={rate!r}, cycle_s={cycle!r}: {'; '.join(failed)}")
+            plan = self.plans[0]
+            return {"rate_hz": plan.rate_hz, "cycle_s": plan.cycle_s, "plan_id": plan.plan_id,
+                    "plan_ids": {str(n): p.plan_id for n, p in sorted(self.plans.items())}}, actions
         raise CommandError(f"unknown verb {verb!r} (status, assign, start, hold, resume, set_rates)")
 
+    @staticmethod
+    def _target(request: dict) -> int:
+        """The vessel a command names: ``vessel`` (a vessel id), or ``sysid`` for network 0."""
+        return request.get("vessel", request.get("sysid"))
+
     def _status(self, v: Vessel, now_s: float) -> dict:
-        rec = self.registry.vessels.get(v.sysid)
-        out = {"sysid": v.sysid, "kind": v.kind, "mode": ROVER_MODES.get(v.mode) if v.mode is not None else None,
+        rec = self.registry.vessels.get(v.vid)
+        out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind, "mode": ROVER_MODES.get(v.mode) if v.mode is not None else None,
                "armed": v.armed, "lost": rec.lost if rec else True, "samples": v.samples,
                "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2)}
         if v.path is not None:
@@ -789,20 +857,20 @@ class GcsCore:
         return out
 
     # -------------------------------------------------------------- durability
-    def snapshot(self, sysids: Iterable[int]) -> list:
+    def snapshot(self, vids: Iterable[int]) -> list:
         """Durable records of these vessels (see :mod:`gcs.store`)."""
         from .store import PathRecord, VesselRecord
 
         out = []
-        for sysid in sysids:
-            v = self.vessels.get(sysid)
+        for vid in vids:
+            v = self.vessels.get(vid)
             if v is None:
                 continue
             path = None
             if v.path is not None and v.path_payload is not None:
                 path = PathRecord(v.path.path_id, v.path.points, v.path.held_first, v.path.held_end,
                                   v.path.current_index, v.path_payload)
-            out.append(VesselRecord(sysid, v.kind, v.next_path_id,
+            out.append(VesselRecord(vid, v.kind, v.next_path_id,
                                     self.state_payload(v) if v.fused is not None else None, path))
         return out
 
@@ -810,34 +878,35 @@ class GcsCore:
         """Take back what a previous run stored: missions resume where the vessels had got to."""
         actions: list[Action] = []
         for r in records:
-            v = self.vessels.setdefault(r.sysid, Vessel(r.sysid, kind=r.kind))
+            v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
+            sysid = v.sysid
             v.next_path_id = r.next_path_id
             if v.commands is None:
-                v.commands = CommandUplink(r.sysid, timing=self.config.timing)
+                v.commands = CommandUplink(sysid, timing=self.config.timing)
             if r.path is not None and v.kind != "oceano":
-                v.path = self._standard_mission(r.sysid, r.path.path_id, r.path.points)
+                v.path = self._standard_mission(sysid, r.path.path_id, r.path.points)
                 v.path.current_k = int(np.searchsorted(v.path.keep, r.path.current_index))
                 v.path_payload = r.path.payload
-                actions.append(Publish("path", r.sysid, r.path.payload))
+                actions.append(Publish("path", r.vid, r.path.payload))
             elif r.path is not None:
-                v.path = PathUplink(r.sysid, r.path.path_id, r.path.points, window_points=self.config.window_points,
+                v.path = PathUplink(sysid, r.path.path_id, r.path.points, window_points=self.config.window_points,
                                     lookahead_points=self.config.lookahead_points, timing=self.config.timing,
                                     start_index=r.path.held_first, held_end=r.path.held_end)
                 v.path.current_index = r.path.current_index
                 v.path.windows_acked = 1 if r.path.held_end > r.path.held_first else 0
                 v.path_payload = r.path.payload
-                actions.append(Publish("path", r.sysid, r.path.payload))
+                actions.append(Publish("path", r.vid, r.path.payload))
             if r.estimate is not None:
-                actions.append(Publish("state", r.sysid, r.estimate | {"restored": True}))
-            actions.append(Notice("info", f"vessel {r.sysid}: restored"
+                actions.append(Publish("state", r.vid, r.estimate | {"restored": True}))
+            actions.append(Notice("info", f"{v.name}: restored"
                                           + (f" path {r.path.path_id} at {r.path.current_index}/{len(r.path.points)}, "
-                                             f"{r.path.held_end} held" if r.path else ""), r.sysid))
+                                             f"{r.path.held_end} held" if r.path else ""), r.vid))
         return actions
 
     def latest(self) -> Iterable[Publish]:
         """The latest state and path of every vessel (for a restart or a late console)."""
         for v in self.vessels.values():
             if v.fused is not None:
-                yield Publish("state", v.sysid, self.state_payload(v))
+                yield Publish("state", v.vid, self.state_payload(v))
             if v.path_payload is not None:
-                yield Publish("path", v.sysid, v.path_payload)
+                yield Publish("path", v.vid, v.path_payload)

@@ -50,7 +50,7 @@ class FusedState:
     ``t_s`` is the vessel's own clock (time since it booted); ``sigma_*`` are 1-sigma.
     """
 
-    sysid: int
+    vid: int  # vessel id (gcs.vessel_id)
     t_s: float
     x_m: float
     y_m: float
@@ -84,7 +84,7 @@ def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarra
 
 
 class Fusion:
-    """One :class:`~estimator.fleet.FleetFilter` for the fleet, keyed by system id."""
+    """One :class:`~estimator.fleet.FleetFilter` for the fleet, keyed by vessel id (:mod:`gcs.vessel_id`)."""
 
     def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 30.0,
                  max_gated_in_a_row: int = 10) -> None:
@@ -98,74 +98,86 @@ class Fusion:
         self.samples_fused = 0
         self.samples_late = 0
 
-    def slot(self, sysid: int) -> int:
-        if sysid not in self._slot:
-            self._slot[sysid] = self.filter.add()
-        return self._slot[sysid]
+    def slot(self, vid: int) -> int:
+        if vid not in self._slot:
+            self._slot[vid] = self.filter.add()
+        return self._slot[vid]
 
-    def reset(self, sysid: int) -> None:
+    def reset(self, vid: int) -> None:
         """Forget a vessel's estimate (it rebooted: its clock went back)."""
-        if sysid in self._slot:
-            self.filter.remove(self._slot.pop(sysid))
+        if vid in self._slot:
+            self.filter.remove(self._slot.pop(vid))
 
-    def last_time(self, sysid: int) -> float | None:
-        if sysid not in self._slot:
+    def last_time(self, vid: int) -> float | None:
+        if vid not in self._slot:
             return None
-        return self.filter.state(self._slot[sysid])[2]
+        return self.filter.time(self._slot[vid])
 
-    def _restart_after_gaps(self, sysid: int, samples: Sequence[VesselSample]) -> Sequence[VesselSample]:
+    def _restart_after_gaps(self, vid: int, samples: Sequence[VesselSample]) -> Sequence[VesselSample]:
         """Samples to fuse; a silence longer than ``max_gap_s`` restarts the estimate.
 
         Predicting across a long gap is meaningless (and numerically hopeless for the matrix
         exponential), so the filter starts again from the first sample after the gap.
         """
-        times = [s.time_boot_ms * 1e-3 for s in samples]
+        gap_ms = self.max_gap_s * 1e3
         cut = 0
-        for k in range(1, len(times)):
-            if times[k] - times[k - 1] > self.max_gap_s:
+        for k in range(1, len(samples)):
+            if samples[k].time_boot_ms - samples[k - 1].time_boot_ms > gap_ms:
                 cut = k
-        last = self.last_time(sysid)
-        if cut or (last is not None and times[cut] - last > self.max_gap_s):
-            self.reset(sysid)
+        last = self.last_time(vid)
+        if cut or (last is not None and samples[cut].time_boot_ms * 1e-3 - last > self.max_gap_s):
+            self.reset(vid)
             self.restarts += 1
         return samples[cut:]
 
     def fuse(self, batches: dict[int, Sequence[VesselSample]]) -> list[FusedState]:
-        """Fuse every vessel's samples (each in time order); return one state per fused sample."""
+        """Fuse every vessel's samples (each in time order); return one state per fused sample.
+
+        All samples are converted in one pass; round k then steps the k-th sample of every
+        vessel that has one, so a burst from the whole fleet costs a few vectorised steps.
+        """
         out: list[FusedState] = []
-        batches = {sysid: self._restart_after_gaps(sysid, s) for sysid, s in batches.items() if s}
-        prepared = {sysid: to_estimator(s) for sysid, s in batches.items() if s}
-        rounds = max((len(p[0]) for p in prepared.values()), default=0)
-        for k in range(rounds):
-            ids = [sysid for sysid, p in prepared.items() if len(p[0]) > k]
-            idx = np.array([self.slot(sysid) for sysid in ids], dtype=np.intp)
-            t = np.array([prepared[s][0][k] for s in ids])
-            z = np.stack([prepared[s][1][k] for s in ids])
-            valid = np.stack([prepared[s][2][k] for s in ids])
-            result = self.filter.step(idx, t, z, valid)
+        batches = {vid: self._restart_after_gaps(vid, s) for vid, s in batches.items() if s}
+        vids = [vid for vid, s in batches.items() if s]
+        if not vids:
+            return out
+        counts = np.array([len(batches[vid]) for vid in vids])
+        t_all, z_all, valid_all = to_estimator([smp for vid in vids for smp in batches[vid]])
+        first = np.cumsum(counts) - counts
+        for k in range(int(counts.max())):
+            sel = np.flatnonzero(counts > k)
+            rows = first[sel] + k
+            ids = [vids[j] for j in sel]
+            idx = np.array([self.slot(vid) for vid in ids], dtype=np.intp)
+            result = self.filter.step(idx, t_all[rows], z_all[rows], valid_all[rows])
             self.samples_late += int(result.late.sum())
             gated = np.any(result.reason[:, _WATCHED] == _GATE, axis=1)
-            for j, sysid in enumerate(ids):
-                if not result.accepted[j]:
-                    continue
-                self.samples_fused += 1
-                out.append(self.state(sysid, masked=int((~result.mask[j]).sum())))
+            acc = np.flatnonzero(result.accepted)
+            self.samples_fused += acc.size
+            masked = (~result.mask[acc]).sum(axis=1)
+            out += self._states([ids[j] for j in acc], idx[acc], masked)
+            for j in acc:
+                vid = ids[j]
                 # A gate that keeps rejecting position or heading means the estimate, not the
                 # sensor, is wrong (a manoeuvre beyond the model): start it again from the data.
-                self._gated[sysid] = self._gated.get(sysid, 0) + 1 if gated[j] else 0
-                if self._gated[sysid] >= self.max_gated_in_a_row:
-                    self._gated[sysid] = 0
+                self._gated[vid] = self._gated.get(vid, 0) + 1 if gated[j] else 0
+                if self._gated[vid] >= self.max_gated_in_a_row:
+                    self._gated[vid] = 0
                     self.gate_restarts += 1
-                    self.reset(sysid)
+                    self.reset(vid)
         return out
 
-    def state(self, sysid: int, masked: int = 0) -> FusedState:
-        if sysid not in self._slot:
-            raise KeyError(sysid)
-        x, P, t = self.filter.state(self._slot[sysid])
-        return FusedState(sysid, t, x[0], x[3], x[1], x[4], x[2], x[5], float(np.angle(np.exp(1j * x[6]))), x[7],
-                          math.sqrt(max(P[0, 0], 0.0)), math.sqrt(max(P[3, 3], 0.0)), math.sqrt(max(P[6, 6], 0.0)),
-                          masked)
+    def _states(self, vids: list[int], slots: np.ndarray, masked: np.ndarray) -> list[FusedState]:
+        x, var, t = self.filter.summary(slots)
+        heading = np.angle(np.exp(1j * x[:, 6]))
+        sd = np.sqrt(np.maximum(var[:, [0, 3, 6]], 0.0))
+        rows = np.column_stack((t, x[:, [0, 3, 1, 4, 2, 5]], heading, x[:, 7], sd)).tolist()
+        return [FusedState(vid, *row, int(m)) for vid, row, m in zip(vids, rows, masked)]
 
-    def counts(self, sysid: int) -> dict[str, int]:
-        return self.filter.counts(self._slot[sysid]) if sysid in self._slot else {}
+    def state(self, vid: int, masked: int = 0) -> FusedState:
+        if vid not in self._slot:
+            raise KeyError(vid)
+        return self._states([vid], np.array([self._slot[vid]]), np.array([masked]))[0]
+
+    def counts(self, vid: int) -> dict[str, int]:
+        return self.filter.counts(self._slot[vid]) if vid in self._slot else {}

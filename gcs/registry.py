@@ -1,10 +1,11 @@
 """The vessel registry: who is on the link, since when, and who went silent.
 
-Keyed by MAVLink system id. A vessel is *found* on its first frame, declared *lost* after a
-configurable silence (default 3 s) and *found again* when it returns. Two boats configured
-with one system id are an operator error: the registry reports it when one id arrives from
-two addresses at once, or when its MAVLink sequence numbers keep running backwards (two
-senders interleaving behind one relay).
+Keyed by vessel id (:mod:`gcs.vessel_id`: the MAVLink system id on network 0). A vessel is
+*found* on its first frame, declared *lost* after a configurable silence (default 3 s) and
+*found again* when it returns. Two boats configured with one system id on one network are an
+operator error: the registry reports it when one id arrives from two addresses at once, or
+when its MAVLink sequence numbers keep running backwards (two senders interleaving behind one
+relay).
 """
 
 from __future__ import annotations
@@ -12,22 +13,24 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 
+from .vessel_id import describe
+
 
 @dataclass(frozen=True)
 class VesselFound:
-    sysid: int
+    vid: int
     again: bool  # it had been lost before
 
 
 @dataclass(frozen=True)
 class VesselLost:
-    sysid: int
+    vid: int
     silent_s: float
 
 
 @dataclass(frozen=True)
 class DuplicateSysid:
-    sysid: int
+    vid: int
     detail: str
 
 
@@ -38,7 +41,7 @@ RegistryEvent = VesselFound | VesselLost | DuplicateSysid
 class VesselRecord:
     """What the GCS knows of one vessel's presence on the link."""
 
-    sysid: int
+    vid: int
     compid: int
     link: str
     addr: object
@@ -62,7 +65,7 @@ class VesselRecord:
 
 
 class Registry:
-    """Vessel presence keyed by system id (sans-IO: the caller passes the time)."""
+    """Vessel presence keyed by vessel id (sans-IO: the caller passes the time)."""
 
     def __init__(self, lost_after_s: float = 3.0, duplicate_window_s: float = 10.0) -> None:
         if not lost_after_s > 0:
@@ -72,24 +75,25 @@ class Registry:
         self.vessels: dict[int, VesselRecord] = {}
         self.duplicates_reported = 0
 
-    def seen(self, sysid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
+    def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
              kind: str = "oceano") -> list[RegistryEvent]:
-        """Record a frame from ``sysid``; return what that changes."""
+        """Record a frame from vessel ``vid``; return what that changes."""
         events: list[RegistryEvent] = []
-        rec = self.vessels.get(sysid)
+        rec = self.vessels.get(vid)
         if rec is None:
-            rec = VesselRecord(sysid, compid, link, addr, kind, now_s, now_s)
-            self.vessels[sysid] = rec
-            events.append(VesselFound(sysid, again=False))
+            rec = VesselRecord(vid, compid, link, addr, kind, now_s, now_s)
+            self.vessels[vid] = rec
+            events.append(VesselFound(vid, again=False))
         elif rec.lost:
             rec.lost = False
-            events.append(VesselFound(sysid, again=True))
+            events.append(VesselFound(vid, again=True))
         where = (link, addr)
         rec._addr_seen[where] = now_s
         live = [w for w, t in rec._addr_seen.items() if now_s - t <= self.lost_after_s]
         if len(live) > 1 and not rec.duplicate:
             rec.duplicate = True
-            events.append(DuplicateSysid(sysid, f"system id {sysid} heard from {len(live)} addresses: {live}"))
+            events.append(DuplicateSysid(vid, f"{describe(vid)}: one system id heard from {len(live)} addresses: "
+                                                f"{live}"))
         if rec.last_seq is not None:
             gap = (seq - rec.last_seq) % 256
             if gap == 0 or gap > 128:
@@ -99,7 +103,7 @@ class Registry:
                 if len(recent) >= 4 and not rec.duplicate:
                     rec.duplicate = True
                     events.append(DuplicateSysid(
-                        sysid, f"system id {sysid}: sequence numbers ran backwards {len(recent)} times in "
+                        vid, f"{describe(vid)}: sequence numbers ran backwards {len(recent)} times in "
                                f"{self.duplicate_window_s:g} s (two senders with one id?)"))
             else:
                 rec.seq_lost += gap - 1
@@ -118,7 +122,7 @@ class Registry:
             silent = now_s - rec.last_seen_s
             if not rec.lost and silent > self.lost_after_s:
                 rec.lost = True
-                events.append(VesselLost(rec.sysid, silent))
+                events.append(VesselLost(rec.vid, silent))
         return events
 
     def active(self) -> list[VesselRecord]:

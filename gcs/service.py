@@ -30,6 +30,7 @@ from .mavlink_out import MavlinkOut
 from .tlog import TlogWriter
 from .transport import Link, UdpLink, is_datagram, open_link
 from .uplink import UplinkTiming
+from .vessel_id import STRIDE
 
 log = logging.getLogger("oceano.gcs")
 
@@ -94,23 +95,23 @@ class GcsService:
         self.ready = asyncio.Event()
         self.standard_links: dict[str, Any] = {}
         self._standard_tasks: list[asyncio.Task] = []
-        self._standard_ops: dict[int, asyncio.Queue] = {}
+        self._standard_ops: dict[int, dict[int, asyncio.Queue]] = {}  # network -> system id -> operations
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
         if self._store is not None:
             records = self._store.load()
             self._execute(self.core.restore(records))
-            self._assigned.update(r.sysid for r in records if r.path is not None)
+            self._assigned.update(r.vid for r in records if r.path is not None)
         for i, lc in enumerate(self.config.links):
             name = f"link{i}"
             if lc.kind == "standard":
-                self._open_standard(name, lc.url)
+                self._open_standard(name, lc.url, lc.network)
                 continue
             link = await open_link(lc.url, lambda data, addr, name=name: self._on_data(name, data, addr))
             self.links[name] = link
-            self.core.add_link(name, datagram=is_datagram(link))
-            log.info("link %s: %s (%s)", name, lc.url, lc.kind)
+            self.core.add_link(name, datagram=is_datagram(link), network=lc.network)
+            log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
         if self.config.mavlink_out:
             link = await open_link(self.config.mavlink_out, self._on_mav_out_data)
             assert isinstance(link, UdpLink)
@@ -122,43 +123,48 @@ class GcsService:
             # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
             self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command))
 
-    def _open_standard(self, name: str, url: str) -> None:
+    def _open_standard(self, name: str, url: str, network: int) -> None:
         from .standard import StandardLink, VesselIO
 
-        io = VesselIO(samples=lambda sysid, samples, hb, name=name: self._on_standard(name, sysid, samples, hb),
-                      mission=self._standard_mission, progress=self.core.dirty.add,
-                      notice=lambda level, text, sysid: self._execute([Notice(level, text, sysid)]),
+        vid = lambda sysid: network * STRIDE + sysid  # noqa: E731  (MAVSDK reports system ids 1..254)
+        io = VesselIO(samples=lambda sysid, samples, hb: self._on_standard(name, network, sysid, samples, hb),
+                      mission=lambda sysid: self._standard_mission(vid(sysid)),
+                      progress=lambda sysid: self.core.dirty.add(vid(sysid)),
+                      notice=lambda level, text, sysid: self._execute([Notice(level, text, vid(sysid))]),
                       clock=self.clock, origin=self.config.origin, rates_hz=self.core.standard_rates_hz,
                       # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
-                      bytes_per_s=self.config.baud / 10 * self.time_scale, ops=self._standard_ops,
-                      raw_fix=self._on_raw_fix)
+                      bytes_per_s=self.config.baud / 10 * self.time_scale,
+                      ops=self._standard_ops.setdefault(network, {}),
+                      raw_fix=lambda sysid, t_s, x_m, y_m: self._on_raw_fix(vid(sysid), t_s, x_m, y_m))
         link = StandardLink(name, url, io)
         self.standard_links[name] = link
         self._standard_tasks.append(asyncio.ensure_future(link.run()))
         log.info("link %s: %s (standard, MAVSDK)", name, url)
 
-    def _on_raw_fix(self, sysid: int, t_s: float, x_m: float, y_m: float) -> None:
+    def _on_raw_fix(self, vid: int, t_s: float, x_m: float, y_m: float) -> None:
         """A stock boat's receiver fix (GPS_RAW_INT): recorded for the fused-vs-raw check only."""
         if self._states_out is not None:
-            self._states_out.write(json.dumps({"schema": "oceano.gnss/1", "sysid": sysid, "t_s": round(t_s, 3),
+            self._states_out.write(json.dumps({"schema": "oceano.gnss/1", "vessel": vid, "sysid": vid % STRIDE,
+                                               "t_s": round(t_s, 3),
                                                "x_m": round(x_m, 3), "y_m": round(y_m, 3)},
                                               separators=(",", ":")) + "\n")
 
-    def _standard_mission(self, sysid: int):
-        v = self.core.vessels.get(sysid)
+    def _standard_mission(self, vid: int):
+        v = self.core.vessels.get(vid)
         return v.path if v is not None and v.kind != "oceano" else None
 
-    def _on_standard(self, link: str, sysid: int, samples: list, heartbeat: dict) -> None:
+    def _on_standard(self, link: str, network: int, sysid: int, samples: list, heartbeat: dict) -> None:
         try:
             actions = self.core.ingest_samples(sysid, samples, self.clock(), link=f"{link}:mavsdk",
-                                               heartbeat=heartbeat)
+                                               heartbeat=heartbeat, network=network)
         except Exception:
-            log.exception("core failed on samples of standard vessel %d", sysid)
+            log.exception("core failed on samples of standard vessel %d on network %d", sysid, network)
             return
         if samples and self._states_out is not None:
             for smp in samples:
                 self._states_out.write(json.dumps(
-                    {"schema": "oceano.sample/1", "sysid": sysid, "t_s": smp.t_s, "x_m": smp.x_m, "y_m": smp.y_m,
+                    {"schema": "oceano.sample/1", "vessel": network * STRIDE + sysid, "sysid": sysid, "t_s": smp.t_s,
+                     "x_m": smp.x_m, "y_m": smp.y_m,
                      "valid": int(smp.valid)}, separators=(",", ":")) + "\n")
         self._execute(actions)
         if not self._flush_scheduled and self._loop is not None:
@@ -213,19 +219,20 @@ class GcsService:
                 self._publish(a)
             elif isinstance(a, Alive):
                 if self.bus is not None:
-                    (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.sysid)
+                    (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.vid)
             elif isinstance(a, Drive):
                 from .standard import StandardOp
 
-                self._standard_ops.setdefault(a.sysid, asyncio.Queue()).put_nowait(StandardOp(a.op, a.arg))
+                ops = self._standard_ops.setdefault(a.vid // STRIDE, {})
+                ops.setdefault(a.vid % STRIDE, asyncio.Queue()).put_nowait(StandardOp(a.op, a.arg))
             elif isinstance(a, Notice):
                 self.stats.notices += 1
                 getattr(log, a.level if a.level in ("info", "warning", "error") else "info")(a.text)
 
     def _publish(self, a: Publish) -> None:
         self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1
-        if a.what == "state" and a.sysid not in self._assigned:
-            self._assign_configured(a.sysid)  # once the vessel's position is known: plan from there
+        if a.what == "state" and a.vid not in self._assigned:
+            self._assign_configured(a.vid)  # once the vessel's position is known: plan from there
         if a.what == "state":
             a.payload["wall_s"] = round(self.wall(), 3)
         if a.what in ("state", "path") and self._states_out is not None:
@@ -233,26 +240,26 @@ class GcsService:
         if self.bus is None:
             return
         try:
-            self.bus.put(a.sysid, a.what, a.payload)
+            self.bus.put(a.vid, a.what, a.payload)
         except Exception:  # a bus failure never stops fusion
             self.stats.publish_errors += 1
-            log.exception("publishing %s of vessel %d failed", a.what, a.sysid)
+            log.exception("publishing %s of vessel %d failed", a.what, a.vid)
 
-    def _assign_configured(self, sysid: int) -> None:
-        v = self.core.vessels.get(sysid)
-        if sysid in self._assigned or (v is not None and v.path is not None):
+    def _assign_configured(self, vid: int) -> None:
+        v = self.core.vessels.get(vid)
+        if vid in self._assigned or (v is not None and v.path is not None):
             return
         for m in self.config.missions:
-            if m.sysid == sysid:
-                self._assigned.add(sysid)
+            if m.vid == vid:
+                self._assigned.add(vid)
                 try:
-                    _, actions = self.core.command({"verb": "assign", "sysid": sysid, "mission": m.file,
+                    _, actions = self.core.command({"verb": "assign", "vessel": vid, "mission": m.file,
                                                     "offset_m": list(m.offset_m), "start": m.start}, self.clock())
                 except CommandError as exc:
-                    log.error("configured mission for vessel %d: %s", sysid, exc)
+                    log.error("configured mission for vessel %d: %s", vid, exc)
                     return
                 self._execute(actions)
-        self._assigned.add(sysid)  # nothing configured for it: do not look again
+        self._assigned.add(vid)  # nothing configured for it: do not look again
 
     # ----------------------------------------------------------------- commands
     def command(self, request: dict) -> dict:
@@ -274,7 +281,9 @@ class GcsService:
         boot_ms = int((now_s - self._boot) * 1000)
         frames = []
         for v in self.core.vessels.values():
-            rec = self.core.registry.vessels.get(v.sysid)
+            if v.network != 0:
+                continue  # one MAVLink system id space: network 0's vessels (the others are on Zenoh)
+            rec = self.core.registry.vessels.get(v.vid)
             frames.append(self._mav_out.heartbeat(v.sysid, v.mode, v.armed, rec.lost if rec else True))
             if v.fused is not None:
                 frames += self._mav_out.position(self.core.state_payload(v), boot_ms)

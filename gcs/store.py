@@ -16,6 +16,8 @@ import numpy as np
 
 from .errors import GcsError
 
+# Column ``sysid`` holds the vessel id (gcs.vessel_id): the system id itself on network 0, which
+# is what files written before networks existed hold.
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS vessel (
     sysid INTEGER PRIMARY KEY,
@@ -51,7 +53,7 @@ class PathRecord:
 
 @dataclass(frozen=True)
 class VesselRecord:
-    sysid: int
+    vid: int  # vessel id
     kind: str
     next_path_id: int
     estimate: dict | None
@@ -83,7 +85,7 @@ class Store:
                     "INSERT INTO vessel(sysid, kind, next_path_id, estimate) VALUES (?, ?, ?, ?) "
                     "ON CONFLICT(sysid) DO UPDATE SET kind=excluded.kind, next_path_id=excluded.next_path_id, "
                     "estimate=COALESCE(excluded.estimate, vessel.estimate)",
-                    (v.sysid, v.kind, v.next_path_id, json.dumps(v.estimate) if v.estimate else None))
+                    (v.vid, v.kind, v.next_path_id, json.dumps(v.estimate) if v.estimate else None))
                 if v.path is not None:
                     p = v.path
                     self._db.execute(
@@ -91,7 +93,7 @@ class Store:
                         "VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT(sysid) DO UPDATE SET path_id=excluded.path_id, "
                         "points=excluded.points, held_first=excluded.held_first, held_end=excluded.held_end, "
                         "current_index=excluded.current_index, payload=excluded.payload",
-                        (v.sysid, p.path_id, np.ascontiguousarray(p.points, dtype="<f8").tobytes(), p.held_first,
+                        (v.vid, p.path_id, np.ascontiguousarray(p.points, dtype="<f8").tobytes(), p.held_first,
                          p.held_end, p.current_index, json.dumps(p.payload)))
         except BaseException:
             self._db.execute("ROLLBACK")

@@ -1,6 +1,6 @@
 """``oceano command``: send one operator command to the GCS over Zenoh and print the reply.
 
-The command is a JSON object ``{"verb": VERB, "sysid": N, KEY: VALUE...}`` sent as a query
+The command is a JSON object ``{"verb": VERB, "vessel": N, KEY: VALUE...}`` sent as a query
 on ``oceano/<fleet>/command``; the GCS answers ``{"ok": true, "result": {...}}`` or
 ``{"ok": false, "error": {"type": ..., "message": ...}}``, printed as one JSON line.
 ``--arg KEY=VALUE`` values are read as JSON when they parse (``speed_mps=1.5``,
@@ -20,7 +20,9 @@ from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("verb", help="command verb, e.g. hold, resume, status")
-    parser.add_argument("--sysid", type=int, default=None, help="target vessel system id")
+    parser.add_argument("--vessel", type=int, default=None,
+                        help="target vessel id (network * 1000 + system id: the system id on network 0)")
+    parser.add_argument("--sysid", type=int, default=None, help="target vessel by system id on network 0")
     parser.add_argument("--arg", action="append", default=[], metavar="KEY=VALUE",
                         help="extra command field; VALUE is JSON if it parses, else a string "
                              "(repeatable)")
@@ -55,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
         payload = {"verb": args.verb, **parse_args_kv(args.arg)}
         if args.sysid is not None:
             payload["sysid"] = args.sysid
+        if args.vessel is not None:
+            payload["vessel"] = args.vessel
         config = client_config(args, connect_timeout_s=args.timeout)
         reply = send_command(config, None, payload, args.timeout)
     except (BusError, ValueError) as exc:  # timeout, unreachable GCS, bad --arg or --cfg

@@ -11,7 +11,8 @@ HELP = "run the GCS: fuse the fleet's telemetry, uplink sub-waypoints, publish o
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="gcs.toml (see gcs/config.py); flags override it")
     parser.add_argument("--link", action="append", metavar="URL",
-                        help="MAVLink endpoint (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEV:BAUD); repeatable")
+                        help="MAVLink endpoint (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEV:BAUD); repeatable. "
+                             "URL?network=N puts its boats on network N: vessel id N*1000 + system id")
     parser.add_argument("--standard-link", action="append", metavar="URL",
                         help="a link of stock MAVLink boats, driven through MAVSDK (e.g. udpin:0.0.0.0:14560); "
                              "added to the others, repeatable")
@@ -35,8 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="an account of --zenoh-users that may send commands (default: operator)")
     parser.add_argument("--state-db", metavar="FILE",
                         help="SQLite file of missions and uplink progress: a restart resumes from it")
-    parser.add_argument("--mission", action="append", default=[], metavar="SYSID:FILE",
-                        help="assign a mission file to a vessel when it appears, and start it")
+    parser.add_argument("--mission", action="append", default=[], metavar="VESSEL:FILE",
+                        help="assign a mission file to a vessel (its id: the system id on network 0) when it "
+                             "appears, and start it")
     parser.add_argument("--lost-after", type=float, metavar="S", help="declare a silent vessel lost after S s")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (wall clock)")
     parser.add_argument("--time-scale", type=float, default=1.0, metavar="X",
@@ -51,25 +53,20 @@ def build_config(args: argparse.Namespace):
     from pathlib import Path
 
     from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, load_config
-    from gcs.urls import LinkUrlError, parse_url
+    from gcs.vessel_id import VesselIdError
+    from gcs.vessel_id import check as check_vessel
 
     cfg = load_config(args.config) if args.config else GcsConfig()
+    def links(flag: str, texts: list[str], kind: str) -> tuple[LinkConfig, ...]:
+        try:
+            return tuple(LinkConfig.from_arg(t, kind) for t in texts)
+        except ConfigError as exc:
+            raise ConfigError(f"{flag}: {exc}") from None
+
     if args.link:
-        links = []
-        for url in args.link:
-            try:
-                parse_url(url)
-            except LinkUrlError as exc:
-                raise ConfigError(f"--link: {exc}") from exc
-            links.append(LinkConfig(url))
-        cfg = replace(cfg, links=tuple(links))
+        cfg = replace(cfg, links=links("--link", args.link, "oceano"))
     if args.standard_link:
-        for url in args.standard_link:
-            try:
-                parse_url(url)
-            except LinkUrlError as exc:
-                raise ConfigError(f"--standard-link: {exc}") from exc
-        cfg = replace(cfg, links=cfg.links + tuple(LinkConfig(u, "standard") for u in args.standard_link))
+        cfg = replace(cfg, links=cfg.links + links("--standard-link", args.standard_link, "standard"))
     if args.fleet:
         cfg = replace(cfg, fleet=args.fleet)
     z = cfg.zenoh
@@ -104,10 +101,13 @@ def build_config(args: argparse.Namespace):
         cfg = replace(cfg, lost_after_s=args.lost_after)
     missions = list(cfg.missions)
     for spec in args.mission:
-        sysid, sep, file = spec.partition(":")
-        if not sep or not sysid.isdigit() or not Path(file).exists():
-            raise ConfigError(f"--mission {spec!r}: expected SYSID:FILE with an existing file")
-        missions.append(MissionConfig(int(sysid), file))
+        vid, sep, file = spec.partition(":")
+        if not sep or not vid.isdigit() or not Path(file).exists():
+            raise ConfigError(f"--mission {spec!r}: expected VESSEL:FILE with an existing file")
+        try:
+            missions.append(MissionConfig(check_vessel(int(vid)), file))
+        except VesselIdError as exc:
+            raise ConfigError(f"--mission {spec!r}: {exc}") from None
     return replace(cfg, missions=tuple(missions))
 
 

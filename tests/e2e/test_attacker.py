@@ -193,8 +193,7 @@ def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames(
 
     key = bytes(range(64, 96))
     origin = GeoOrigin(57.0525, 9.9270)
-    core = GcsCore(CoreConfig(origin=origin))
-    core._encoder = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key)  # what --signing-key wires up
+    core = GcsCore(CoreConfig(origin=origin), signing_key=key)  # what --signing-key wires up
     sim = SimFleet(1, origin, seed=4, signing_key=key)
     h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.05), seed=4), keep_states=False)
     captured: list[bytes] = []

@@ -73,7 +73,7 @@ def test_a_silent_boat_is_declared_lost_within_3_s() -> None:
     h, core, sim = _setup(RadioParams(), boats=2)
     h.run(20.0)
     lost: list[tuple[int, float]] = []
-    h.on_action = lambda a, t: lost.append((a.sysid, t)) if isinstance(a, Alive) and not a.alive else None
+    h.on_action = lambda a, t: lost.append((a.vid, t)) if isinstance(a, Alive) and not a.alive else None
     t_mute = h.t_s
     h.muted_boats.add(2)
     h.run(6.0)

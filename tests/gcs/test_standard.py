@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from dialect.budget import ARDUPILOT_STREAM_HZ, REDUCED_STREAM_HZ, LinkParams, standard_boat
 from dialect.messages import Valid, VesselSample
-from gcs.core import CoreConfig, Drive, GcsCore, Publish
+from gcs.core import CommandError, CoreConfig, Drive, GcsCore, Publish
 from gcs.linkplan import VesselTraffic, plan_channel
 from gcs.standard import (SampleBuilder, StandardError, StandardMission, decimate, link_timeout_s, mavsdk_url,
                           mission_items)
@@ -180,5 +180,5 @@ def test_standard_and_oceano_vessels_share_the_plan_without_replanning_every_tic
         core.ingest_samples(2, [], float(t), heartbeat={"mode": 10})
         core.tick(float(t))
     assert core.plan.plan_id == plan_id
-    with pytest.raises(Exception, match="sysid"):
+    with pytest.raises(CommandError, match="system id 255"):
         core.ingest_samples(255, [], 0.0)
