@@ -36,13 +36,20 @@ from dialect.stream import Encoder
 from gcs.demo import free_tcp_port, free_udp_port
 
 SUBSCRIBER = """
-import json, sys, time, zenoh
+import signal, sys, time, zenoh
 from gcs.bus import BusConfig
 conf = BusConfig.client((sys.argv[1],), fleet="bench").to_zenoh()
-out = open(sys.argv[2], "w", buffering=1)
-def on_state(sample):
-    p = json.loads(sample.payload.to_bytes())
-    out.write(f"{p['vessel']} {p['t_s']} {time.time()}\\n")
+got = []
+def on_state(sample):  # keep the callback light: decoded after the run
+    got.append((sample.payload.to_bytes(), time.time()))
+def finish(*_):
+    import json
+    with open(sys.argv[2], "w") as out:
+        for data, recv in got:
+            p = json.loads(data)
+            out.write(f"{p['vessel']} {p['t_s']} {recv}\\n")
+    sys.exit(0)
+signal.signal(signal.SIGTERM, finish)
 with zenoh.open(conf) as session:
     session.declare_subscriber("oceano/bench/vessel/*/state", on_state)
     while True:
@@ -52,8 +59,10 @@ PER_NETWORK = 250
 EPOCH_S = 10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
 
 
-def _cpu_s(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
+def _cpu_s(pid: int, task: int | None = None) -> float:
+    """CPU seconds of a process (or of one of its threads, ``task``)."""
+    path = f"/proc/{pid}/stat" if task is None else f"/proc/{pid}/task/{task}/stat"
+    with open(path) as f:
         parts = f.read().rsplit(")", 1)[1].split()
     return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
 
@@ -96,10 +105,8 @@ def main() -> None:
                             "--zenoh-listen", f"tcp/127.0.0.1:{zport}", "--fleet", "bench", "--lost-after", "30"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _wait_started(gcs.pid)
-    t0 = time.time()
     period_ms = int(1000 / args.rate)
     batch_period = args.batch / args.rate
-    ends: set = set()
     # The subscriber is a process of its own, as a console is: its Python never competes with
     # the load generator's for the interpreter lock, so the tail is the GCS's and Zenoh's.
     out_file = Path(tempfile.gettempdir()) / f"oceano-bench-{os.getpid()}.txt"
@@ -111,41 +118,52 @@ def main() -> None:
     # vessel i is system (i % 250) + 1 on network i // 250: vessel id network * 1000 + system id
     vessels = [(divmod(i, PER_NETWORK)) for i in range(args.vessels)]
     encs = [Encoder(k + 1, 1) for _, k in vessels]
+    # Every frame is encoded before the run, its last sample stamped with its planned send time
+    # (the vessels spread over the cycle, as a link plan's slots would), so the generator
+    # only sends; each frame's latency is taken from the moment it was actually sent.
+    cycles = int(args.seconds / batch_period)
+    plan = []
+    for c in range(cycles):
+        for i, (network, k) in enumerate(vessels):
+            offset_s = c * batch_period + i * batch_period / args.vessels
+            end_ms = int(round((offset_s + EPOCH_S) * 1000))
+            frame = encs[i].encode(_batch(i + 1, end_ms, args.batch, period_ms, rng))
+            plan.append((offset_s, network * 1000 + k + 1, end_ms, frame, ("127.0.0.1", ports[network])))
+    sent_wall: dict[tuple[int, int], float] = {}
     sent_samples = 0
-    cpu0 = _cpu_s(gcs.pid)
+    cpu0, main0 = _cpu_s(gcs.pid), _cpu_s(gcs.pid, gcs.pid)
     try:
         time.sleep(1.5)
-        cycles = int(args.seconds / batch_period)
+        gen0, sub0 = time.process_time(), _cpu_s(sub.pid)
         start = time.monotonic()
-        for c in range(cycles):
-            for i in range(args.vessels):
-                # Spread the vessels over the cycle, as a link plan's slots would.
-                due = start + c * batch_period + i * batch_period / args.vessels
-                delay = due - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                end_ms = int((time.time() - t0 + EPOCH_S) * 1000)
-                network, k = vessels[i]
-                ends.add((network * 1000 + k + 1, end_ms))
-                sock.sendto(encs[i].encode(_batch(i + 1, end_ms, args.batch, period_ms, rng)),
-                            ("127.0.0.1", ports[network]))
-                sent_samples += args.batch
+        for offset_s, vid, end_ms, frame, dest in plan:
+            delay = start + offset_s - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            sent_wall[(vid, end_ms)] = time.time()
+            sock.sendto(frame, dest)
+            sent_samples += args.batch
+        gen_cpu = time.process_time() - gen0
         time.sleep(2.0)
     finally:
-        cpu = _cpu_s(gcs.pid) - cpu0
+        cpu, main_cpu = _cpu_s(gcs.pid) - cpu0, _cpu_s(gcs.pid, gcs.pid) - main0
+        sub_cpu = _cpu_s(sub.pid) - sub0
         sub.terminate()
         sub.wait(10)
         gcs.terminate()
         gcs.wait(10)
         sock.close()
-    latencies, received = [], 0
+    latencies, sent_at, received = [], [], 0
     for line in out_file.read_text().splitlines():
         vid, t_s, recv = line.split()
         received += 1
-        if (int(vid), round(float(t_s) * 1000)) in ends:
-            latencies.append(float(recv) - (t0 + float(t_s) - EPOCH_S))
+        sent = sent_wall.get((int(vid), round(float(t_s) * 1000)))
+        if sent is not None:  # the state of a batch's last sample
+            latencies.append(float(recv) - sent)
+            sent_at.append(float(t_s) - EPOCH_S)
     out_file.unlink()
     lat = np.array(latencies) * 1000
+    sent_at = np.array(sent_at)
     print(f"load: {args.vessels} vessels on {networks} networks x {args.rate:g} Hz in batches of {args.batch} over UDP "
           f"for {args.seconds:g} s (one datagram per vessel per batch, slots spread over the cycle)")
     print(f"samples sent {sent_samples}, states received over Zenoh {received}, "
@@ -153,7 +171,13 @@ def main() -> None:
     if lat.size:
         print(f"arrival -> Zenoh publication latency: p50 {np.percentile(lat, 50):.2f} ms, "
               f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})")
-    print(f"GCS CPU: {cpu:.1f} s over {args.seconds + 2.5:.1f} s = {cpu / (args.seconds + 2.5):.0%} of one core")
+        print("per second of the run (s: p50 / p99 ms):  " + "  ".join(
+            f"{k}: {np.percentile(lat[w], 50):.1f} / {np.percentile(lat[w], 99):.1f}"
+            for k in range(int(np.ceil(sent_at.max())) + 1) if (w := (sent_at >= k) & (sent_at < k + 1)).any()))
+    span = args.seconds + 2.5
+    print(f"GCS CPU: {cpu:.1f} s over {span:.1f} s = {cpu / span:.0%} of one core "
+          f"(the Python thread {main_cpu / span:.0%}, zenoh's threads {(cpu - main_cpu) / span:.0%}); "
+          f"load generator {gen_cpu / args.seconds:.0%}, subscriber {sub_cpu / span:.0%} of one core")
 
 
 if __name__ == "__main__":

@@ -52,8 +52,10 @@ from estimator.measurement import COMPONENTS, GATE, INVALID, LOST, NO_HEADING, N
 
 #: Process model kinds.
 DRAG, PAPER = 0, 1
-#: Bits of a non-negative return value: some samples were left to the caller.
-HAS_UNINITIALISED, HAS_DEFERRED = 1, 2
+#: Bits of a non-negative return value: some samples were left to the caller because their
+#: vessel has no prior, because their step is beyond the drag series, or (``ordered``)
+#: because an earlier sample of their vessel in the same batch was left for one of those.
+HAS_UNINITIALISED, HAS_DEFERRED, HAS_PENDING = 1, 2, 4
 #: Negative return values: nothing was written.
 BAD_SLOT, REPEATED_SLOT, BAD_DT = -1, -2, -3
 
@@ -110,8 +112,10 @@ _SIGNATURE = _i8(
     _array(_f8, 1, True), _array(_f8, 3, True),
     # measurement: var, r_acc, max_hvar, gate
     _array(_f8, 1, True), _f8, _f8, _f8,
-    # outputs: accepted, late, mask, reason
-    _array(_b1, 1), _array(_b1, 1), _array(_b1, 2), _array(_i1, 2),
+    # ordered (slots may repeat)
+    _b1,
+    # outputs: accepted, late, mask, reason, x_out, var_out
+    _array(_b1, 1), _array(_b1, 1), _array(_b1, 2), _array(_i1, 2), _array(_f8, 2), _array(_f8, 2),
 )
 
 
@@ -120,7 +124,8 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
                idx, t_s, z, valid, lost,
                kind, series, terms, per_u, max_u, kmax, k, q, fq,
                var, r_acc, max_hvar, gate,
-               accepted, late, mask, reason):
+               ordered,
+               accepted, late, mask, reason, x_out, var_out):
     """Predict and fuse B samples, one vessel after the other.
 
     Parameters
@@ -128,7 +133,7 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
     x, P, t, active, init, masked, samples : ndarray
         The fleet's storage (``FleetFilter._x`` … ``_samples``), updated in place.
     stamp : ndarray of intp, (capacity,)
-        Scratch for the distinctness check.
+        Scratch: the distinctness check, or (``ordered``) which slots' samples must wait.
     idx, t_s, z, valid, lost : ndarray
         The batch as :meth:`FleetFilter.step <estimator.fleet.FleetFilter.step>` takes it:
         (B,) slots, (B,) times in s, (B, 8) components, (B, 8) validity, (B,) lost frames.
@@ -149,17 +154,25 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
         Largest predicted heading variance that may rotate accelerations, rad².
     gate : float
         χ²(1) threshold (``inf``: no gate).
+    ordered : bool
+        Slots may repeat: the samples of one slot are fused in the order given, each
+        predicted from the one before. Once a sample of a slot is left to the caller (no
+        prior, or deferred), the later samples of that slot are left too (pending). A time
+        of +inf is then an error for any vessel.
     accepted, late : ndarray of bool, (B,)
         Out: sample fused; sample late (dropped, counted). Neither for the samples left to
         the caller: vessels without a prior, and deferred steps.
     mask, reason : ndarray, (B, 8)
         Out: components used and reason codes (all False / 0 unless accepted).
+    x_out, var_out : ndarray, (B, 9) or (0, 9)
+        Out, when B rows are given: each accepted sample's posterior state and marginal
+        variances in state order (NaN for the others).
 
     Returns
     -------
     int
         Bits :data:`HAS_UNINITIALISED` (some vessels have no prior), :data:`HAS_DEFERRED`
-        (some drag steps are beyond the series); or, with nothing written,
+        (some drag steps are beyond the series), :data:`HAS_PENDING`; or, with nothing written,
         :data:`BAD_SLOT`, :data:`REPEATED_SLOT` or :data:`BAD_DT` (non-finite step).
     """
     B = idx.size
@@ -168,14 +181,18 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
         i = idx[b]
         if i < 0 or i >= cap or not active[i]:
             return BAD_SLOT
-        stamp[i] = b
+        stamp[i] = 0 if ordered else b  # ordered: 1 once the slot's later samples must wait
     for b in range(B):
         i = idx[b]
-        if stamp[i] != b:  # a repeated slot was overwritten by its later occurrence
+        if ordered:
+            if t_s[b] == math.inf:
+                return BAD_DT
+        elif stamp[i] != b:  # a repeated slot was overwritten by its later occurrence
             return REPEATED_SLOT
-        if init[i] and t_s[b] > t[i] and not math.isfinite(t_s[b] - t[i]):
+        elif init[i] and t_s[b] > t[i] and not math.isfinite(t_s[b] - t[i]):
             return BAD_DT
     given = fq.shape[0] == B
+    outputs = x_out.shape[0] == B
     xa = np.empty((3, 3))  # state [comp, axis] of the vessel in hand: prior, then posterior
     Pa = np.empty((6, 3))  # covariance [unique entry, axis]
     zz = np.empty(8)  # measurement, accelerations rotated into ENU
@@ -188,10 +205,17 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
             mask[b, m] = False
             reason[b, m] = 0
         accepted[b] = late[b] = False
+        if outputs:
+            for e in range(9):
+                x_out[b, e] = var_out[b, e] = math.nan
         i = idx[b]
+        if ordered and stamp[i] == 1:
+            flags |= HAS_PENDING
+            continue
         # ---- time policy (FleetFilter._step_chunk)
         if not init[i]:
             flags |= HAS_UNINITIALISED
+            stamp[i] = 1
             continue
         if not t_s[b] > t[i]:
             late[b] = True
@@ -201,6 +225,7 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
 
         if not given and kind == DRAG and kmax * dt > max_u:
             flags |= HAS_DEFERRED  # beyond the series: F, Q by expm, in the caller
+            stamp[i] = 1
             continue
 
         for a in range(3):
@@ -321,6 +346,11 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
                 P[n, a, i] = Pa[n, a]
         t[i] = t_s[b]
         samples[i, 0] += 1
+        if outputs:
+            for a in range(3):
+                for c in range(3):
+                    x_out[b, 3 * a + c] = xa[c, a]
+                    var_out[b, 3 * a + c] = Pa[_UI[c, c], a]
         for m in range(8):
             mask[b, m] = used[m]
             if not used[m]:

@@ -69,16 +69,22 @@ class FleetStepResult:
         Components used.
     reason : ndarray of int8, (B, 8)
         0 where used, else ``REASONS[code - 1]``.
+    x, var : ndarray, (B, 9), or None
+        From :meth:`FleetFilter.step_sequence`: each accepted sample's posterior state and
+        marginal variances (state order), NaN where not accepted.
     """
 
     accepted: np.ndarray
     late: np.ndarray
     mask: np.ndarray
     reason: np.ndarray
+    x: np.ndarray | None = None
+    var: np.ndarray | None = None
 
 
 _CHUNK = 1024  # vessels per pass of the fleet step (keeps temporaries in L2)
 _NO_FQ = np.zeros((0, 3, 15))  # the compiled kernel evaluates the model itself
+_NO_OUT = np.zeros((0, 9))  # no per-sample posteriors wanted
 
 
 def _lin(terms, *, acc=None, own=False):
@@ -269,7 +275,8 @@ class FleetFilter:
 
     def time(self, index: int) -> float:
         """Time of one vessel's last fused sample, s."""
-        self._check(np.array([index]))
+        if not (0 <= index < self._t.size and self._active[index]):
+            self._check(np.array([index]))  # raises, naming the slot
         return float(self._t[index])
 
     def summary(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -314,18 +321,8 @@ class FleetFilter:
         lost : ndarray of bool, (B,), optional
             Frames lost (all components masked, time still advances).
         """
-        idx = np.asarray(indices, dtype=np.intp)
+        idx, t_s, z, valid, lost = self._batch(indices, t_s, z, valid, lost)
         B = idx.size
-        t_s = np.asarray(t_s, dtype=float)
-        z = np.asarray(z, dtype=float)
-        valid = np.asarray(valid, dtype=bool)
-        lost = np.zeros(B, dtype=bool) if lost is None else np.asarray(lost, dtype=bool)
-        if idx.ndim != 1:
-            raise EstimatorShapeError(f"indices has shape {idx.shape}, expected (B,)")
-        if t_s.shape != (B,) or z.shape != (B, 8) or valid.shape != (B, 8) or lost.shape != (B,):
-            raise EstimatorShapeError(
-                f"t_s{t_s.shape} z{z.shape} valid{valid.shape} lost{lost.shape} do not match B={B}"
-            )
         if self._kernel is not None:
             return self._step_compiled(idx, t_s, z, valid, lost)
         # Contiguous ascending slots (the GCS steps its whole fleet) are distinct by
@@ -360,6 +357,90 @@ class FleetFilter:
             )
         return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
 
+    @staticmethod
+    def _batch(indices, t_s, z, valid, lost):
+        idx = np.asarray(indices, dtype=np.intp)
+        B = idx.size
+        t_s = np.asarray(t_s, dtype=float)
+        z = np.asarray(z, dtype=float)
+        valid = np.asarray(valid, dtype=bool)
+        lost = np.zeros(B, dtype=bool) if lost is None else np.asarray(lost, dtype=bool)
+        if idx.ndim != 1:
+            raise EstimatorShapeError(f"indices has shape {idx.shape}, expected (B,)")
+        if t_s.shape != (B,) or z.shape != (B, 8) or valid.shape != (B, 8) or lost.shape != (B,):
+            raise EstimatorShapeError(
+                f"t_s{t_s.shape} z{z.shape} valid{valid.shape} lost{lost.shape} do not match B={B}"
+            )
+        return idx, t_s, z, valid, lost
+
+    def step_sequence(
+        self,
+        indices: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray | None = None,
+    ) -> FleetStepResult:
+        """Fuse B samples in the order given, where a vessel may appear several times.
+
+        The same numbers as one :meth:`step` per sample, in order (each vessel's samples
+        should be in time order: one not after the sample before is late). This is how a
+        GCS fuses a burst of telemetry batches, several samples per vessel, in one call.
+        Parameters as :meth:`step`, except that ``indices`` may repeat.
+
+        Returns
+        -------
+        FleetStepResult
+            With ``x`` and ``var`` (B, 9): each accepted sample's posterior state and the
+            diagonal of its covariance (state order; NaN where not accepted).
+        """
+        idx, t_s, z, valid, lost = self._batch(indices, t_s, z, valid, lost)
+        B = idx.size
+        outs = (np.zeros(B, dtype=bool), np.zeros(B, dtype=bool), np.zeros((B, 8), dtype=bool),
+                np.zeros((B, 8), dtype=np.int8))  # accepted, late, mask, reason
+        x_out = np.full((B, 9), np.nan)
+        var_out = np.full((B, 9), np.nan)
+        if self._kernel is None:
+            # the numpy step takes distinct vessels: the k-th sample of every vessel together
+            order = np.argsort(idx, kind="stable")
+            starts = np.flatnonzero(np.r_[True, idx[order][1:] != idx[order][:-1]])
+            occurrence = np.empty(B, dtype=np.intp)
+            occurrence[order] = np.arange(B) - np.repeat(starts, np.diff(np.r_[starts, B]))
+            for k in range(int(occurrence.max(initial=-1)) + 1):
+                self._step_into(np.flatnonzero(occurrence == k), idx, t_s, z, valid, lost, outs, x_out, var_out)
+        else:
+            todo = np.arange(B)
+            while todo.size:
+                part = tuple(np.empty((todo.size,) + a.shape[1:], a.dtype) for a in outs)
+                xo, vo = np.empty((todo.size, 9)), np.empty((todo.size, 9))
+                flags = self._run_kernel(idx[todo], t_s[todo], z[todo], valid[todo], lost[todo], _NO_FQ, *part,
+                                         ordered=True, x_out=xo, var_out=vo)
+                if flags < 0:
+                    self._raise_kernel_error(flags, idx[todo], t_s[todo])
+                for full, p in zip(outs, part):
+                    full[todo] = p
+                x_out[todo], var_out[todo] = xo, vo
+                if not flags:
+                    break
+                # Left by the kernel: per vessel, the first such sample (no prior yet, or a
+                # step beyond the drag series) goes through step(), then the rest again.
+                left = todo[~part[0] & ~part[1]]
+                _, first = np.unique(idx[left], return_index=True)
+                head = np.sort(left[first])
+                self._step_into(head, idx, t_s, z, valid, lost, outs, x_out, var_out)
+                todo = left[~np.isin(left, head)]
+        accepted, late, mask, reason = outs
+        return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason, x=x_out, var=var_out)
+
+    def _step_into(self, sel, idx, t_s, z, valid, lost, outs, x_out, var_out) -> None:
+        """:meth:`step` on the samples ``sel`` (distinct vessels), written into ``outs``."""
+        r = self.step(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel])
+        for full, p in zip(outs, (r.accepted, r.late, r.mask, r.reason)):
+            full[sel] = p
+        acc = sel[r.accepted]
+        if acc.size:
+            x_out[acc], var_out[acc], _ = self.summary(idx[acc])
+
     # ------------------------------------------------------- compiled backend
     def _kernel_constants(self) -> tuple:
         """Model and measurement arguments of :func:`estimator._kernel.fleet_step`."""
@@ -373,14 +454,16 @@ class FleetFilter:
         noise = (sensor_variances(cfg.noise), r_acc, cfg.max_heading_sigma_rad ** 2)
         return series + (model.k, model.q), noise
 
-    def _run_kernel(self, idx, t_s, z, valid, lost, fq, accepted, late, mask, reason) -> int:
+    def _run_kernel(self, idx, t_s, z, valid, lost, fq, accepted, late, mask, reason,
+                    ordered=False, x_out=_NO_OUT, var_out=_NO_OUT) -> int:
         (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar) = self._kernel_args
         return self._kernel.fleet_step(
             self._x, self._P, self._t, self._active, self._init, self._masked, self._samples, self._stamp,
             idx, t_s, z, valid, lost,
             kind, series, terms, per_u, max_u, kmax, k, q, fq,
             var, r_acc, max_hvar, self.gate_threshold,
-            accepted, late, mask, reason,
+            ordered,
+            accepted, late, mask, reason, x_out, var_out,
         )
 
     def _step_compiled(self, idx, t_s, z, valid, lost) -> FleetStepResult:
@@ -423,6 +506,8 @@ class FleetFilter:
             raise EstimatorShapeError("indices must be distinct within one step")
         dt = t_s - self._t[idx]
         bad = dt[self._init[idx] & (t_s > self._t[idx]) & ~np.isfinite(dt)]
+        if not bad.size:  # step_sequence: a time of +inf for any vessel
+            raise EstimatorConfigError(f"t_s={t_s[t_s == np.inf][:3]} must be finite")
         raise EstimatorConfigError(f"dt={bad[:3]} must be finite and >= 0")
 
     # ------------------------------------------------------------ numpy backend

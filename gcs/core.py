@@ -193,6 +193,7 @@ class GcsCore:
         self._next_cycle_s: dict[int, float] = {}
         self._rr: dict[int, int] = {}  # round-robin start of each network's uplink
         self._next_slot_check_s = -math.inf
+        self._members: dict[int, set[int]] = {}  # network -> vessel ids in the registry
         self._next_link_pub_s = -math.inf
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
@@ -388,11 +389,12 @@ class GcsCore:
     def _registry_event(self, ev, now_s: float) -> list[Action]:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.vid, Vessel(ev.vid))
+            self._members.setdefault(v.network, set()).add(ev.vid)
             self.dirty.add(ev.vid)
             found = "found again" if ev.again else "found"
             if v.kind != "oceano":
                 out = [Alive(ev.vid, True), Notice("info", f"{v.kind} {v.name} {found}", ev.vid)]
-                if self._plan_keys.get(v.network) != self._traffic_keys(now_s).get(v.network):
+                if self._plan_keys.get(v.network) != self._traffic_key(now_s, v.network):
                     out += self._replan(now_s, v.network)
                 return out
             if v.commands is None:
@@ -429,11 +431,14 @@ class GcsCore:
         v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
         v.setup.append(Acked(plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
 
-    def _traffic(self, now_s: float) -> dict[int, list[VesselTraffic]]:
-        """Per network, the vessels that hold a slot: those heard within ``release_slot_after_s``."""
+    def _traffic(self, now_s: float, network: int | None = None) -> dict[int, list[VesselTraffic]]:
+        """Per network (or of one), the vessels that hold a slot: those heard within
+        ``release_slot_after_s``."""
         keep = self.config.release_slot_after_s
         out: dict[int, list[VesselTraffic]] = {}
-        for vid in sorted(r.vid for r in self.registry.vessels.values() if now_s - r.last_seen_s <= keep):
+        records = self.registry.vessels
+        vids = records if network is None else self._members.get(network, ())
+        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep):
             network, sysid = divmod(vid, STRIDE)
             v = self.vessels.get(vid)
             if v is not None and v.kind != "oceano":
@@ -445,8 +450,11 @@ class GcsCore:
     def _traffic_keys(self, now_s: float) -> dict[int, tuple]:
         return {n: tuple((t.sysid, t.kind) for t in ts) for n, ts in self._traffic(now_s).items()}
 
+    def _traffic_key(self, now_s: float, network: int) -> tuple:
+        return tuple((t.sysid, t.kind) for t in self._traffic(now_s, network).get(network, []))
+
     def _replan(self, now_s: float, network: int) -> list[Action]:
-        active = self._traffic(now_s).get(network, [])
+        active = self._traffic(now_s, network).get(network, [])
         self._plan_keys[network] = tuple((t.sysid, t.kind) for t in active)
         plan_id = self._plan_ids[network] = self._plan_ids.get(network, 0) % 65535 + 1
         where = f" on network {network}" if network else ""

@@ -133,51 +133,58 @@ class Fusion:
     def fuse(self, batches: dict[int, Sequence[VesselSample]]) -> list[FusedState]:
         """Fuse every vessel's samples (each in time order); return one state per fused sample.
 
-        All samples are converted in one pass; round k then steps the k-th sample of every
-        vessel that has one, so a burst from the whole fleet costs a few vectorised steps.
+        One :meth:`~estimator.fleet.FleetFilter.step_sequence` call takes every sample of
+        every vessel, so a burst from the whole fleet costs one compiled pass.
         """
         out: list[FusedState] = []
-        batches = {vid: self._restart_after_gaps(vid, s) for vid, s in batches.items() if s}
-        vids = [vid for vid, s in batches.items() if s]
-        if not vids:
-            return out
-        counts = np.array([len(batches[vid]) for vid in vids])
-        t_all, z_all, valid_all = to_estimator([smp for vid in vids for smp in batches[vid]])
-        first = np.cumsum(counts) - counts
-        for k in range(int(counts.max())):
-            sel = np.flatnonzero(counts > k)
-            rows = first[sel] + k
-            ids = [vids[j] for j in sel]
-            idx = np.array([self.slot(vid) for vid in ids], dtype=np.intp)
-            result = self.filter.step(idx, t_all[rows], z_all[rows], valid_all[rows])
-            self.samples_late += int(result.late.sum())
-            gated = np.any(result.reason[:, _WATCHED] == _GATE, axis=1)
-            acc = np.flatnonzero(result.accepted)
-            self.samples_fused += acc.size
-            masked = (~result.mask[acc]).sum(axis=1)
-            out += self._states([ids[j] for j in acc], idx[acc], masked)
-            for j in acc:
-                vid = ids[j]
-                # A gate that keeps rejecting position or heading means the estimate, not the
-                # sensor, is wrong (a manoeuvre beyond the model): start it again from the data.
-                self._gated[vid] = self._gated.get(vid, 0) + 1 if gated[j] else 0
-                if self._gated[vid] >= self.max_gated_in_a_row:
-                    self._gated[vid] = 0
-                    self.gate_restarts += 1
-                    self.reset(vid)
+        todo = {vid: s for vid, s in ((vid, self._restart_after_gaps(vid, s)) for vid, s in batches.items() if s)
+                if s}
+        while todo:
+            vids = list(todo)
+            counts = [len(todo[vid]) for vid in vids]
+            t, z, valid = to_estimator([smp for vid in vids for smp in todo[vid]])
+            idx = np.repeat(np.array([self.slot(vid) for vid in vids], dtype=np.intp), counts)
+            r = self.filter.step_sequence(idx, t, z, valid)
+            gated = np.any(r.reason[:, _WATCHED] == _GATE, axis=1).tolist()
+            rows = self._rows(t, r.x, r.var)
+            masked = (~r.mask).sum(axis=1).tolist()
+            accepted, late = r.accepted.tolist(), r.late.tolist()
+            again: dict[int, Sequence[VesselSample]] = {}
+            start = 0
+            for vid, n in zip(vids, counts):
+                for j in range(start, start + n):
+                    self.samples_late += late[j]
+                    if not accepted[j]:
+                        continue
+                    self.samples_fused += 1
+                    out.append(FusedState(vid, *rows[j], masked[j]))
+                    # A gate that keeps rejecting position or heading means the estimate, not
+                    # the sensor, is wrong (a manoeuvre beyond the model): start it again from
+                    # the data, with this vessel's later samples fused into the new estimate.
+                    self._gated[vid] = self._gated.get(vid, 0) + 1 if gated[j] else 0
+                    if self._gated[vid] >= self.max_gated_in_a_row:
+                        self._gated[vid] = 0
+                        self.gate_restarts += 1
+                        self.reset(vid)
+                        if j + 1 < start + n:
+                            again[vid] = todo[vid][j + 1 - start:]
+                        break
+                start += n
+            todo = again
         return out
 
-    def _states(self, vids: list[int], slots: np.ndarray, masked: np.ndarray) -> list[FusedState]:
-        x, var, t = self.filter.summary(slots)
+    @staticmethod
+    def _rows(t: np.ndarray, x: np.ndarray, var: np.ndarray) -> list[list[float]]:
+        """FusedState fields after the vessel id, one row per sample (NaN where not fused)."""
         heading = np.angle(np.exp(1j * x[:, 6]))
         sd = np.sqrt(np.maximum(var[:, [0, 3, 6]], 0.0))
-        rows = np.column_stack((t, x[:, [0, 3, 1, 4, 2, 5]], heading, x[:, 7], sd)).tolist()
-        return [FusedState(vid, *row, int(m)) for vid, row, m in zip(vids, rows, masked)]
+        return np.column_stack((t, x[:, [0, 3, 1, 4, 2, 5]], heading, x[:, 7], sd)).tolist()
 
     def state(self, vid: int, masked: int = 0) -> FusedState:
         if vid not in self._slot:
             raise KeyError(vid)
-        return self._states([vid], np.array([self._slot[vid]]), np.array([masked]))[0]
+        x, var, t = self.filter.summary(np.array([self._slot[vid]]))
+        return FusedState(vid, *self._rows(t, x, var)[0], masked)
 
     def counts(self, vid: int) -> dict[str, int]:
         return self.filter.counts(self._slot[vid]) if vid in self._slot else {}

@@ -67,10 +67,15 @@ class VesselRecord:
 class Registry:
     """Vessel presence keyed by vessel id (sans-IO: the caller passes the time)."""
 
-    def __init__(self, lost_after_s: float = 3.0, duplicate_window_s: float = 10.0) -> None:
+    def __init__(self, lost_after_s: float = 3.0, duplicate_window_s: float = 10.0,
+                 check_period_s: float = 0.05) -> None:
         if not lost_after_s > 0:
             raise ValueError(f"lost_after_s={lost_after_s!r}: must be > 0")
         self.lost_after_s = lost_after_s
+        # tick() scans every vessel; the GCS ticks at 100 Hz, and a silence of seconds needs
+        # no finer check than this (with a thousand vessels a scan costs ~0.3 ms)
+        self.check_period_s = check_period_s
+        self._next_check_s = -float("inf")
         self.duplicate_window_s = duplicate_window_s
         self.vessels: dict[int, VesselRecord] = {}
         self.duplicates_reported = 0
@@ -116,8 +121,12 @@ class Registry:
         return events
 
     def tick(self, now_s: float) -> list[RegistryEvent]:
-        """Declare lost every vessel silent for longer than ``lost_after_s``."""
+        """Declare lost every vessel silent for longer than ``lost_after_s`` (checked at most
+        every ``check_period_s``)."""
         events: list[RegistryEvent] = []
+        if now_s < self._next_check_s:
+            return events
+        self._next_check_s = now_s + self.check_period_s
         for rec in self.vessels.values():
             silent = now_s - rec.last_seen_s
             if not rec.lost and silent > self.lost_after_s:

@@ -17,6 +17,7 @@ standard boats; with ``states_out`` their samples are written there instead (sch
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import logging
 import time
@@ -295,6 +296,11 @@ class GcsService:
     async def run(self, stop: asyncio.Event) -> ServiceStats:
         self._loop = asyncio.get_running_loop()
         await self._open()
+        # What exists now (modules, dialect tables, zenoh, the kernel) lives as long as the
+        # service: out of the collector's sight, a full collection no longer walks it (it
+        # took ~100 ms with a thousand vessels, a pause every sample then waited for).
+        gc.collect()
+        gc.freeze()
         self.ready.set()
         try:
             while not stop.is_set():

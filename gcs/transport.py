@@ -9,6 +9,7 @@ one implementation of MAVLink link URLs.
 from __future__ import annotations
 
 import asyncio
+import socket
 from collections.abc import Callable
 from typing import Any
 
@@ -23,71 +24,99 @@ class TransportError(GcsError, OSError):
     """A link could not be opened or used; names the URL."""
 
 
-class _Datagrams(asyncio.DatagramProtocol):
-    def __init__(self, on_data: OnData, link: UdpLink) -> None:
-        self._on_data = on_data
-        self._link = link
-
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        self._link.last_peer = addr
-        self._link.rx_bytes += len(data)
-        self._on_data(data, addr)
-
-    def error_received(self, exc: Exception) -> None:  # ICMP port unreachable and the like
-        self._link.errors += 1
-
-
 class UdpLink:
-    """``udpin`` (bound, answers its peers) or ``udpout`` (sends to one peer) UDP link."""
+    """``udpin`` (bound, answers its peers) or ``udpout`` (sends to one peer) UDP link.
+
+    A non-blocking socket read through the loop's reader callback: each time the socket is
+    readable every queued datagram is handed on (up to :attr:`BURST`), not one per loop
+    iteration as asyncio's datagram transport does, so a burst of datagrams reaches the
+    core together and is fused in one pass.
+    """
+
+    BURST = 256  # datagrams per wake-up at most, so timers still run under a flood
+    RCVBUF = 1 << 22  # bytes: a second of a thousand boats' telemetry waits in the kernel
 
     def __init__(self, url: LinkUrl, on_data: OnData) -> None:
         self.url = url
         self._on_data = on_data
-        self._transport: asyncio.DatagramTransport | None = None
+        self._sock: socket.socket | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
         self.last_peer: tuple[str, int] | None = None
         self.rx_bytes = 0
         self.tx_bytes = 0
         self.errors = 0
 
     async def open(self) -> UdpLink:
-        loop = asyncio.get_running_loop()
+        self._loop = asyncio.get_running_loop()
         try:
-            if self.url.scheme == "udpin":
-                transport, _ = await loop.create_datagram_endpoint(
-                    lambda: _Datagrams(self._on_data, self), local_addr=(self.url.host, self.url.port))
-            else:
-                transport, _ = await loop.create_datagram_endpoint(
-                    lambda: _Datagrams(self._on_data, self), remote_addr=(self.url.host, self.url.port))
-                self.last_peer = (self.url.host, self.url.port)
+            infos = await self._loop.getaddrinfo(self.url.host, self.url.port, type=socket.SOCK_DGRAM)
+            family, _, _, _, address = infos[0]
+            sock = socket.socket(family, socket.SOCK_DGRAM)
+            try:
+                sock.setblocking(False)
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, self.RCVBUF)
+                if self.url.scheme == "udpin":
+                    sock.bind(address)
+                else:
+                    sock.connect(address)
+                    self.last_peer = (self.url.host, self.url.port)
+            except OSError:
+                sock.close()
+                raise
         except OSError as exc:
             raise TransportError(f"{self.url}: {exc.strerror or exc}") from exc
-        self._transport = transport
+        self._sock = sock
+        self._loop.add_reader(sock.fileno(), self._readable)
         return self
+
+    def _readable(self) -> None:
+        sock = self._sock
+        for _ in range(self.BURST):
+            if sock is None:
+                return  # closed by a callback
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # ICMP port unreachable on a connected socket, and the like
+                self.errors += 1
+                continue
+            self.last_peer = addr
+            self.rx_bytes += len(data)
+            self._on_data(data, addr)
+            sock = self._sock
 
     @property
     def local_address(self) -> tuple[str, int]:
-        if self._transport is None:
+        if self._sock is None:
             raise TransportError(f"{self.url}: not open")
-        return self._transport.get_extra_info("sockname")[:2]
+        return self._sock.getsockname()[:2]
 
     def send(self, data: bytes, addr: Address | None = None) -> bool:
-        """Send to ``addr`` (udpin), or to the fixed/last peer; False when there is nobody yet."""
-        if self._transport is None or self._transport.is_closing():
+        """Send to ``addr`` (udpin), or to the fixed/last peer; False when there is nobody yet
+        (or the datagram could not be sent: counted in :attr:`errors`)."""
+        if self._sock is None:
             return False
-        if self.url.scheme == "udpout":
-            self._transport.sendto(data)
-        else:
-            target = addr if isinstance(addr, tuple) else self.last_peer
-            if target is None:
-                return False
-            self._transport.sendto(data, target)
+        try:
+            if self.url.scheme == "udpout":
+                self._sock.send(data)
+            else:
+                target = addr if isinstance(addr, tuple) else self.last_peer
+                if target is None:
+                    return False
+                self._sock.sendto(data, target)
+        except OSError:  # a full send buffer, or the peer's port unreachable
+            self.errors += 1
+            return False
         self.tx_bytes += len(data)
         return True
 
     def close(self) -> None:
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+        if self._sock is not None:
+            sock, self._sock = self._sock, None
+            if self._loop is not None and not self._loop.is_closed():
+                self._loop.remove_reader(sock.fileno())
+            sock.close()
 
 
 class SerialLink:
