@@ -125,6 +125,9 @@ SAMPLE_FIELDS: tuple[FixedField, ...] = (
 """The eight measurements of a sample, in wire order; bit ``i`` of the validity byte is field ``i``."""
 
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in SAMPLE_FIELDS)
+# (name, step, wrap, lo, hi) of each field, looked up once: decoding runs per received sample
+_DECODE = tuple((f.name, f.step, f.wrap, f.lo, f.hi) for f in SAMPLE_FIELDS)
+_TWO_PI = 2 * math.pi
 SAMPLE_STATE_BYTES = 16
 ALL_VALID = 0xFF
 
@@ -196,7 +199,8 @@ def quantize_sample(values: tuple[float, ...], valid: int) -> tuple[int, ...]:
 def dequantize_sample(counts: tuple[int, ...], valid: int) -> tuple[float, ...]:
     """Physical values of the counts; NaN where the validity bit is clear."""
     return tuple(
-        f.dequantize(q) if valid >> i & 1 else math.nan for i, (f, q) in enumerate(zip(SAMPLE_FIELDS, counts))
+        (q * step - _TWO_PI if wrap and q * step > math.pi else q * step) if valid >> i & 1 else math.nan
+        for i, ((_, step, wrap, _, _), q) in enumerate(zip(_DECODE, counts))
     )
 
 
@@ -322,12 +326,12 @@ def unpack_batch(time0_ms: int, count: int, data: bytes) -> tuple[list[int], lis
             t += r.get(widths[0])
             if t > UINT32_MAX:
                 raise DialectDecodeError("OCEANO_SAMPLE_BATCH", f"time {t} ms overflows uint32")
-            for i, f in enumerate(SAMPLE_FIELDS):
+            for i, (name, _, wrap, lo, hi) in enumerate(_DECODE):
                 q = prev[i] + r.get_signed(widths[i + 1])
-                if f.wrap:
-                    q %= f.wrap
-                elif not f.lo <= q <= f.hi:
-                    raise DialectDecodeError("OCEANO_SAMPLE_BATCH", f"{f.name} count {q} outside [{f.lo}, {f.hi}]")
+                if wrap:
+                    q %= wrap
+                elif not lo <= q <= hi:
+                    raise DialectDecodeError("OCEANO_SAMPLE_BATCH", f"{name} count {q} outside [{lo}, {hi}]")
                 prev[i] = q
             times.append(t)
             counts.append(tuple(prev))

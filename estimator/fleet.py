@@ -396,11 +396,10 @@ class FleetFilter:
         """
         idx, t_s, z, valid, lost = self._batch(indices, t_s, z, valid, lost)
         B = idx.size
-        outs = (np.zeros(B, dtype=bool), np.zeros(B, dtype=bool), np.zeros((B, 8), dtype=bool),
-                np.zeros((B, 8), dtype=np.int8))  # accepted, late, mask, reason
-        x_out = np.full((B, 9), np.nan)
-        var_out = np.full((B, 9), np.nan)
         if self._kernel is None:
+            outs = (np.zeros(B, dtype=bool), np.zeros(B, dtype=bool), np.zeros((B, 8), dtype=bool),
+                    np.zeros((B, 8), dtype=np.int8))  # accepted, late, mask, reason
+            x_out, var_out = np.full((B, 9), np.nan), np.full((B, 9), np.nan)
             # the numpy step takes distinct vessels: the k-th sample of every vessel together
             order = np.argsort(idx, kind="stable")
             starts = np.flatnonzero(np.r_[True, idx[order][1:] != idx[order][:-1]])
@@ -409,26 +408,34 @@ class FleetFilter:
             for k in range(int(occurrence.max(initial=-1)) + 1):
                 self._step_into(np.flatnonzero(occurrence == k), idx, t_s, z, valid, lost, outs, x_out, var_out)
         else:
-            todo = np.arange(B)
-            while todo.size:
-                part = tuple(np.empty((todo.size,) + a.shape[1:], a.dtype) for a in outs)
-                xo, vo = np.empty((todo.size, 9)), np.empty((todo.size, 9))
-                flags = self._run_kernel(idx[todo], t_s[todo], z[todo], valid[todo], lost[todo], _NO_FQ, *part,
-                                         ordered=True, x_out=xo, var_out=vo)
-                if flags < 0:
-                    self._raise_kernel_error(flags, idx[todo], t_s[todo])
-                for full, p in zip(outs, part):
-                    full[todo] = p
-                x_out[todo], var_out[todo] = xo, vo
-                if not flags:
-                    break
+            # the kernel writes every output of every sample it is given (NaN posteriors for
+            # those it does not fuse): the first pass fills the result arrays directly
+            outs = (np.empty(B, dtype=bool), np.empty(B, dtype=bool), np.empty((B, 8), dtype=bool),
+                    np.empty((B, 8), dtype=np.int8))
+            x_out, var_out = np.empty((B, 9)), np.empty((B, 9))
+            idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
+            flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, *outs, ordered=True, x_out=x_out,
+                                     var_out=var_out)
+            if flags < 0:
+                self._raise_kernel_error(flags, idx, t_s)
+            pending = np.arange(B)  # samples the last kernel pass was given
+            while flags:
                 # Left by the kernel: per vessel, the first such sample (no prior yet, or a
-                # step beyond the drag series) goes through step(), then the rest again.
-                left = todo[~part[0] & ~part[1]]
+                # step beyond the drag series) goes through step(), the later ones again.
+                left = pending[~outs[0][pending] & ~outs[1][pending]]
                 _, first = np.unique(idx[left], return_index=True)
                 head = np.sort(left[first])
                 self._step_into(head, idx, t_s, z, valid, lost, outs, x_out, var_out)
-                todo = left[~np.isin(left, head)]
+                pending = left[~np.isin(left, head)]
+                if not pending.size:
+                    break
+                part = tuple(np.empty((pending.size,) + a.shape[1:], a.dtype) for a in outs)
+                xo, vo = np.empty((pending.size, 9)), np.empty((pending.size, 9))
+                flags = self._run_kernel(idx[pending], t_s[pending], z[pending], valid[pending], lost[pending],
+                                         _NO_FQ, *part, ordered=True, x_out=xo, var_out=vo)
+                for full, p in zip(outs, part):
+                    full[pending] = p
+                x_out[pending], var_out[pending] = xo, vo
         accepted, late, mask, reason = outs
         return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason, x=x_out, var=var_out)
 

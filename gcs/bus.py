@@ -420,15 +420,26 @@ def _finite(obj: Any) -> Any:
 
 
 def _nonfinite(obj: Any) -> bool:
-    """Whether ``obj`` holds a NaN or ±inf anywhere (orjson would write them as null)."""
-    if isinstance(obj, float):
+    """Whether ``obj`` holds a NaN or ±inf anywhere (orjson would write them as null).
+
+    A plain loop with exact type tests: this runs on every payload the GCS publishes.
+    """
+    kind = type(obj)
+    if kind is float:
         return not math.isfinite(obj)
-    if isinstance(obj, Mapping):
-        return any(_nonfinite(v) for v in obj.values())
-    if isinstance(obj, (list, tuple)):
-        return any(_nonfinite(v) for v in obj)
-    tolist = getattr(obj, "tolist", None)
-    return callable(tolist) and _nonfinite(tolist())
+    if kind is dict or isinstance(obj, Mapping):
+        obj = obj.values()
+    elif not (kind is list or kind is tuple):
+        tolist = getattr(obj, "tolist", None)  # numpy arrays and scalars
+        return callable(tolist) and _nonfinite(tolist())
+    for v in obj:
+        kind = type(v)
+        if kind is float:
+            if not math.isfinite(v):
+                return True
+        elif kind is not int and kind is not str and kind is not bool and v is not None and _nonfinite(v):
+            return True
+    return False
 
 
 _ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS

@@ -193,6 +193,7 @@ class GcsCore:
         self._next_cycle_s: dict[int, float] = {}
         self._rr: dict[int, int] = {}  # round-robin start of each network's uplink
         self._next_slot_check_s = -math.inf
+        self._replan_due: dict[int, float] = {}  # network -> time of the latest reason to replan
         self._members: dict[int, set[int]] = {}  # network -> vessel ids in the registry
         self._next_link_pub_s = -math.inf
         self._pending: dict[int, list[dm.VesselSample]] = {}
@@ -252,10 +253,18 @@ class GcsCore:
         The service calls it once per event-loop iteration, after every datagram that was ready,
         so a burst from many vessels costs a few fleet steps rather than one step per sample.
         """
+        actions = self._due_replans()
         if not self._pending:
-            return []
+            return actions
         pending, self._pending = self._pending, {}
-        return self._fuse(pending)
+        return actions + self._fuse(pending)
+
+    def _due_replans(self) -> list[Action]:
+        actions: list[Action] = []
+        while self._replan_due:
+            network, now_s = self._replan_due.popitem()
+            actions += self._replan(now_s, network)
+        return actions
 
     @property
     def standard_rates_hz(self) -> tuple[tuple[str, float], ...]:
@@ -307,7 +316,7 @@ class GcsCore:
                 actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", vid))
             v.last_boot_ms = max(s.time_boot_ms for s in samples)
             self._pending.setdefault(vid, []).extend(samples)
-        return actions
+        return actions + self._due_replans()  # stock vessels come one at a time: plan now
 
     def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
         if f.sysid == dm.GCS_SYSTEM_ID or f.sysid == 0:
@@ -390,12 +399,15 @@ class GcsCore:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.vid, Vessel(ev.vid))
             self._members.setdefault(v.network, set()).add(ev.vid)
+            # its first link report at the next tick, then a period after its own: the reports
+            # of a fleet stay spread over the second instead of leaving in one burst
+            self._next_link_pub_s = min(self._next_link_pub_s, now_s)
             self.dirty.add(ev.vid)
             found = "found again" if ev.again else "found"
             if v.kind != "oceano":
                 out = [Alive(ev.vid, True), Notice("info", f"{v.kind} {v.name} {found}", ev.vid)]
                 if self._plan_keys.get(v.network) != self._traffic_key(now_s, v.network):
-                    out += self._replan(now_s, v.network)
+                    self._replan_due[v.network] = now_s
                 return out
             if v.commands is None:
                 v.commands = CommandUplink(v.sysid, timing=self.config.timing)
@@ -403,7 +415,9 @@ class GcsCore:
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
             plan = self.plans.get(v.network)
             if plan is None or plan.slot_of(v.sysid) is None:
-                out += self._replan(now_s, v.network)
+                # at the next flush or tick: a fleet appearing at once is planned once, not
+                # once per vessel (a thousand replans of 250-vessel networks took a second)
+                self._replan_due[v.network] = now_s
             else:
                 self._queue_plan(v)  # it kept its slot; it may have rebooted and forgotten it
             return out
@@ -481,6 +495,7 @@ class GcsCore:
         actions: list[Action] = []
         for ev in self.registry.tick(now_s):
             actions.extend(self._registry_event(ev, now_s))
+        actions += self._due_replans()
         if self.plans and now_s >= self._next_slot_check_s:
             # Slots are released after tens of seconds of silence: a check a second is plenty, and
             # with a thousand vessels one costs about a millisecond.
@@ -498,7 +513,7 @@ class GcsCore:
                 actions.extend(self._cycle(now_s, network))
         if now_s >= self._next_link_pub_s:
             period = self.config.link_stats_period_s
-            due = now_s + period  # a vessel found meanwhile waits at most a period for its first report
+            due = now_s + period
             for v in self.vessels.values():
                 if v.vid not in self.registry.vessels:
                     continue  # restored from the store, not heard since: no link to report on
@@ -601,11 +616,11 @@ class GcsCore:
         payload = {
             "schema": SCHEMA_STATE, "fleet": self.config.fleet, "vessel": v.vid, "network": v.network,
             "sysid": v.sysid, "kind": v.kind,
-            "t_s": round(s.t_s, 3), "x_m": round(float(s.x_m), 3), "y_m": round(float(s.y_m), 3),
+            "t_s": round(s.t_s, 3), "x_m": round(s.x_m, 3), "y_m": round(s.y_m, 3),
             "lat_deg": round(lat, 8), "lon_deg": round(lon, 8),
-            "vx_mps": round(float(s.vx_mps), 3), "vy_mps": round(float(s.vy_mps), 3),
-            "speed_mps": round(s.speed_mps, 3), "heading_rad": round(float(s.heading_rad), 4),
-            "yaw_rate_radps": round(float(s.yaw_rate_radps), 4),
+            "vx_mps": round(s.vx_mps, 3), "vy_mps": round(s.vy_mps, 3),
+            "speed_mps": round(s.speed_mps, 3), "heading_rad": round(s.heading_rad, 4),
+            "yaw_rate_radps": round(s.yaw_rate_radps, 4),
             "sigma_x_m": round(s.sigma_x_m, 3), "sigma_y_m": round(s.sigma_y_m, 3),
             "sigma_pos_m": round(s.sigma_pos_m, 3), "sigma_heading_rad": round(s.sigma_heading_rad, 4),
             "masked": s.masked, "mode": ROVER_MODES.get(v.mode, str(v.mode)) if v.mode is not None else None,

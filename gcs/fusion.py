@@ -22,6 +22,8 @@ from estimator.measurement import REASONS
 
 _GATE = REASONS.index("gate") + 1
 _WATCHED = np.array([0, 3, 6])  # x, y, heading in the estimator's order
+_STATE_FIELDS = np.array([0, 3, 1, 4, 2, 5, 6, 7])  # x, y, vx, vy, ax, ay, heading, yaw rate
+_SIGMA_FIELDS = np.array([0, 3, 6])
 
 
 def boat_envelope_config(a_max_mps2: float = 1.5, alpha_max_radps2: float = 0.6,
@@ -40,7 +42,7 @@ def boat_envelope_config(a_max_mps2: float = 1.5, alpha_max_radps2: float = 0.6,
 
 # estimator component j comes from dialect measurement DIALECT_OF[j]
 DIALECT_OF = np.array([0, 2, 4, 1, 3, 5, 6, 7])
-_BITS = np.arange(8)
+_BITS_OF = DIALECT_OF  # validity bit of estimator component j
 
 
 @dataclass(frozen=True)
@@ -76,11 +78,9 @@ class FusedState:
 
 def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(t_s (B,), z (B, 8), valid (B, 8))`` in the estimator's component order."""
-    t = np.fromiter((s.time_boot_ms for s in samples), float, len(samples)) * 1e-3
-    values = np.array([s.values for s in samples], dtype=float).reshape(len(samples), 8)
-    bits = np.fromiter((int(s.valid) for s in samples), np.int64, len(samples))
-    valid = ((bits[:, None] >> _BITS) & 1).astype(bool)
-    return t, values[:, DIALECT_OF], valid[:, DIALECT_OF]
+    rows = np.array([(s.time_boot_ms, *s.values, s.valid) for s in samples], dtype=float).reshape(len(samples), 10)
+    valid = ((rows[:, 9].astype(np.int64)[:, None] >> _BITS_OF) & 1).astype(bool)
+    return rows[:, 0] * 1e-3, rows[:, 1 + DIALECT_OF], valid
 
 
 class Fusion:
@@ -175,10 +175,15 @@ class Fusion:
 
     @staticmethod
     def _rows(t: np.ndarray, x: np.ndarray, var: np.ndarray) -> list[list[float]]:
-        """FusedState fields after the vessel id, one row per sample (NaN where not fused)."""
-        heading = np.angle(np.exp(1j * x[:, 6]))
-        sd = np.sqrt(np.maximum(var[:, [0, 3, 6]], 0.0))
-        return np.column_stack((t, x[:, [0, 3, 1, 4, 2, 5]], heading, x[:, 7], sd)).tolist()
+        """FusedState fields after the vessel id, one row per sample (NaN where not fused).
+
+        The filter keeps the heading wrapped to (-π, π]; variances are clipped at 0.
+        """
+        out = np.empty((t.size, 12))
+        out[:, 0] = t
+        out[:, 1:9] = x[:, _STATE_FIELDS]
+        np.sqrt(np.maximum(var[:, _SIGMA_FIELDS], 0.0), out=out[:, 9:])
+        return out.tolist()
 
     def state(self, vid: int, masked: int = 0) -> FusedState:
         if vid not in self._slot:
