@@ -21,6 +21,7 @@ commands and mission windows leave the core as :class:`Drive` actions and a
 from __future__ import annotations
 
 import functools
+import heapq
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
@@ -195,7 +196,8 @@ class GcsCore:
         self._next_slot_check_s = -math.inf
         self._replan_due: dict[int, float] = {}  # network -> time of the latest reason to replan
         self._members: dict[int, set[int]] = {}  # network -> vessel ids in the registry
-        self._next_link_pub_s = -math.inf
+        self._link_due: list[tuple[float, int]] = []  # heap of (next link report s, vessel id)
+        self._link_scheduled: set[int] = set()  # vessels heard on a link: reported from then on
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
         self._standard_seq: dict[int, int] = {}
@@ -399,9 +401,11 @@ class GcsCore:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.vid, Vessel(ev.vid))
             self._members.setdefault(v.network, set()).add(ev.vid)
-            # its first link report at the next tick, then a period after its own: the reports
-            # of a fleet stay spread over the second instead of leaving in one burst
-            self._next_link_pub_s = min(self._next_link_pub_s, now_s)
+            if ev.vid not in self._link_scheduled:
+                # its first link report at the next tick, then a period after its own: the
+                # reports of a fleet stay spread over the second instead of leaving in a burst
+                self._link_scheduled.add(ev.vid)
+                heapq.heappush(self._link_due, (now_s, ev.vid))
             self.dirty.add(ev.vid)
             found = "found again" if ev.again else "found"
             if v.kind != "oceano":
@@ -511,17 +515,15 @@ class GcsCore:
                 missed = math.floor((now_s - due) / plan.cycle_s)
                 self._next_cycle_s[network] = due + (missed + 1) * plan.cycle_s
                 actions.extend(self._cycle(now_s, network))
-        if now_s >= self._next_link_pub_s:
-            period = self.config.link_stats_period_s
-            due = now_s + period
-            for v in self.vessels.values():
-                if v.vid not in self.registry.vessels:
-                    continue  # restored from the store, not heard since: no link to report on
-                if now_s - v.last_link_pub >= period:
-                    v.last_link_pub = now_s
-                    actions.append(Publish("link", v.vid, self.link_payload(v, now_s)))
-                due = min(due, v.last_link_pub + period)
-            self._next_link_pub_s = due
+        # Link reports, each vessel a period after its last (a heap of due times: with a
+        # thousand vessels a scan of all of them at every tick cost 5 % of a core).
+        period = self.config.link_stats_period_s
+        while self._link_due and self._link_due[0][0] <= now_s:
+            _, vid = heapq.heappop(self._link_due)
+            v = self.vessels[vid]
+            v.last_link_pub = now_s
+            actions.append(Publish("link", vid, self.link_payload(v, now_s)))
+            heapq.heappush(self._link_due, (now_s + period, vid))
         return actions
 
     def _destinations(self, network: int) -> list[tuple[str, object]]:
