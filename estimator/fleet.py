@@ -293,9 +293,10 @@ class FleetFilter:
 
     def counts(self, index: int) -> dict[str, int]:
         """Masked components per reason and sample counters of one vessel."""
-        self._check(np.array([index]))
-        out = {name: int(n) for name, n in zip(REASONS, self._masked[index])}
-        out.update(zip(("updates", "late", "uninitialised"), map(int, self._samples[index])))
+        if not (0 <= index < self._t.size and self._active[index]):
+            self._check(np.array([index]))  # raises, naming the slot
+        out = dict(zip(REASONS, self._masked[index].tolist()))
+        out.update(zip(("updates", "late", "uninitialised"), self._samples[index].tolist()))
         return out
 
     # ------------------------------------------------------------------ step

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,11 +45,11 @@ DIALECT_OF = np.array([0, 2, 4, 1, 3, 5, 6, 7])
 _BITS_OF = DIALECT_OF  # validity bit of estimator component j
 
 
-@dataclass(frozen=True)
-class FusedState:
+class FusedState(NamedTuple):
     """A vessel's fused state (local ENU, SI units) at one of its sample times.
 
-    ``t_s`` is the vessel's own clock (time since it booted); ``sigma_*`` are 1-sigma.
+    ``t_s`` is the vessel's own clock (time since it booted); ``sigma_*`` are 1-sigma. A named
+    tuple: the GCS builds one per received sample (a frozen dataclass cost 3x as much).
     """
 
     vid: int  # vessel id (gcs.vessel_id)
