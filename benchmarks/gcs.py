@@ -4,10 +4,10 @@
 
 Starts ``oceano gcs`` as its own process (embedded Zenoh router, no tlog), sends every
 vessel's OCEANO_SAMPLE_BATCH frames over UDP on loopback from this process, and subscribes to
-the fused states over Zenoh from a subscriber process of its own. Each batch's last sample
-carries its send time (ms since the start of the run) as its timestamp, so the latency of a
-batch is the Zenoh arrival time of the state fused from that sample minus its send time: UDP,
-parsing, fusion and the Zenoh hop together.
+the fused states over Zenoh from a subscriber process of its own. Every frame is encoded
+before the run, its last sample stamped with its planned send time; the latency of a frame is
+the Zenoh arrival time of the state fused from that sample minus the moment the frame was
+actually sent: UDP, parsing, fusion and the Zenoh hop together.
 
 One MAVLink network holds at most 254 system ids, so the vessels are spread over
 ``ceil(vessels / 250)`` networks, one UDP link each (``--link udpin:...?network=N``), as a
@@ -34,6 +34,7 @@ import numpy as np
 from dialect.messages import SampleBatch, Valid, VesselSample
 from dialect.stream import Encoder
 from gcs.demo import free_tcp_port, free_udp_port
+from gcs.vessel_id import vessel_id
 
 SUBSCRIBER = """
 import signal, sys, time, zenoh
@@ -115,12 +116,10 @@ def main() -> None:
     rng = np.random.default_rng(0)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
-    # vessel i is system (i % 250) + 1 on network i // 250: vessel id network * 1000 + system id
+    # vessel i is system (i % 250) + 1 on network i // 250
     vessels = [(divmod(i, PER_NETWORK)) for i in range(args.vessels)]
     encs = [Encoder(k + 1, 1) for _, k in vessels]
-    # Every frame is encoded before the run, its last sample stamped with its planned send time
-    # (the vessels spread over the cycle, as a link plan's slots would), so the generator
-    # only sends; each frame's latency is taken from the moment it was actually sent.
+    # The vessels spread over the cycle, as a link plan's slots would; the generator only sends.
     cycles = int(args.seconds / batch_period)
     plan = []
     for c in range(cycles):
@@ -128,7 +127,7 @@ def main() -> None:
             offset_s = c * batch_period + i * batch_period / args.vessels
             end_ms = int(round((offset_s + EPOCH_S) * 1000))
             frame = encs[i].encode(_batch(i + 1, end_ms, args.batch, period_ms, rng))
-            plan.append((offset_s, network * 1000 + k + 1, end_ms, frame, ("127.0.0.1", ports[network])))
+            plan.append((offset_s, vessel_id(network, k + 1), end_ms, frame, ("127.0.0.1", ports[network])))
     sent_wall: dict[tuple[int, int], float] = {}
     sent_samples = 0
     cpu0, main0 = _cpu_s(gcs.pid), _cpu_s(gcs.pid, gcs.pid)

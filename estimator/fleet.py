@@ -83,6 +83,12 @@ class FleetStepResult:
 
 
 _CHUNK = 1024  # vessels per pass of the fleet step (keeps temporaries in L2)
+
+
+def _outputs(n: int, alloc=np.empty) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(accepted, late, mask, reason)`` arrays for ``n`` samples."""
+    return (alloc(n, dtype=bool), alloc(n, dtype=bool), alloc((n, 8), dtype=bool),
+            alloc((n, 8), dtype=np.int8))
 _NO_FQ = np.zeros((0, 3, 15))  # the compiled kernel evaluates the model itself
 _NO_OUT = np.zeros((0, 9))  # no per-sample posteriors wanted
 
@@ -247,7 +253,7 @@ class FleetFilter:
 
     def remove(self, index: int) -> None:
         """Free slot ``index``."""
-        self._check(np.array([index]))
+        self._check_one(index)
         self._active[index] = False
         self._init[index] = False
 
@@ -255,6 +261,10 @@ class FleetFilter:
     def indices(self) -> np.ndarray:
         """Active slot indices, (N,)."""
         return np.flatnonzero(self._active)
+
+    def _check_one(self, index: int) -> None:
+        if not (0 <= index < self._t.size and self._active[index]):
+            self._check(np.array([index]))  # raises, naming the slot
 
     def _check(self, idx: np.ndarray) -> None:
         if idx.ndim != 1:
@@ -265,7 +275,7 @@ class FleetFilter:
 
     def state(self, index: int) -> tuple[np.ndarray, np.ndarray, float]:
         """``(x (9,), P (9, 9), t_s)`` of one vessel (P assembled from its blocks)."""
-        self._check(np.array([index]))
+        self._check_one(index)
         x = self._x[:, :, index].T.reshape(9).copy()
         P = np.zeros((9, 9))
         for a in range(3):
@@ -275,8 +285,7 @@ class FleetFilter:
 
     def time(self, index: int) -> float:
         """Time of one vessel's last fused sample, s."""
-        if not (0 <= index < self._t.size and self._active[index]):
-            self._check(np.array([index]))  # raises, naming the slot
+        self._check_one(index)
         return float(self._t[index])
 
     def summary(self, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -293,8 +302,7 @@ class FleetFilter:
 
     def counts(self, index: int) -> dict[str, int]:
         """Masked components per reason and sample counters of one vessel."""
-        if not (0 <= index < self._t.size and self._active[index]):
-            self._check(np.array([index]))  # raises, naming the slot
+        self._check_one(index)
         out = dict(zip(REASONS, self._masked[index].tolist()))
         out.update(zip(("updates", "late", "uninitialised"), self._samples[index].tolist()))
         return out
@@ -398,8 +406,7 @@ class FleetFilter:
         idx, t_s, z, valid, lost = self._batch(indices, t_s, z, valid, lost)
         B = idx.size
         if self._kernel is None:
-            outs = (np.zeros(B, dtype=bool), np.zeros(B, dtype=bool), np.zeros((B, 8), dtype=bool),
-                    np.zeros((B, 8), dtype=np.int8))  # accepted, late, mask, reason
+            outs = _outputs(B, np.zeros)
             x_out, var_out = np.full((B, 9), np.nan), np.full((B, 9), np.nan)
             # the numpy step takes distinct vessels: the k-th sample of every vessel together
             order = np.argsort(idx, kind="stable")
@@ -411,8 +418,7 @@ class FleetFilter:
         else:
             # the kernel writes every output of every sample it is given (NaN posteriors for
             # those it does not fuse): the first pass fills the result arrays directly
-            outs = (np.empty(B, dtype=bool), np.empty(B, dtype=bool), np.empty((B, 8), dtype=bool),
-                    np.empty((B, 8), dtype=np.int8))
+            outs = _outputs(B)
             x_out, var_out = np.empty((B, 9)), np.empty((B, 9))
             idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
             flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, *outs, ordered=True, x_out=x_out,
@@ -430,7 +436,7 @@ class FleetFilter:
                 pending = left[~np.isin(left, head)]
                 if not pending.size:
                     break
-                part = tuple(np.empty((pending.size,) + a.shape[1:], a.dtype) for a in outs)
+                part = _outputs(pending.size)
                 xo, vo = np.empty((pending.size, 9)), np.empty((pending.size, 9))
                 flags = self._run_kernel(idx[pending], t_s[pending], z[pending], valid[pending], lost[pending],
                                          _NO_FQ, *part, ordered=True, x_out=xo, var_out=vo)
@@ -477,13 +483,8 @@ class FleetFilter:
     def _step_compiled(self, idx, t_s, z, valid, lost) -> FleetStepResult:
         """:meth:`step` by the compiled kernel; vessels without a prior initialise in numpy."""
         kern = self._kernel
-        idx, t_s, lost = np.ascontiguousarray(idx), np.ascontiguousarray(t_s), np.ascontiguousarray(lost)
-        z, valid = np.ascontiguousarray(z), np.ascontiguousarray(valid)
-        B = idx.size
-        accepted = np.empty(B, dtype=bool)
-        late = np.empty(B, dtype=bool)
-        mask = np.empty((B, 8), dtype=bool)
-        reason = np.empty((B, 8), dtype=np.int8)
+        idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
+        accepted, late, mask, reason = _outputs(idx.size)
         flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason)
         if flags < 0:
             self._raise_kernel_error(flags, idx, t_s)
@@ -500,8 +501,7 @@ class FleetFilter:
         F, Q = self.model.blocks(t_s[sel] - self._t[idx[sel]])  # (3, 3, axis, n)
         fq = np.concatenate([F.reshape(9, 3, -1), Q[_UNIQUE_ROWS, _UNIQUE_COLS]])  # (15, axis, n)
         fq = np.ascontiguousarray(fq.transpose(2, 1, 0))
-        out = (np.empty(sel.size, dtype=bool), np.empty(sel.size, dtype=bool),
-               np.empty((sel.size, 8), dtype=bool), np.empty((sel.size, 8), dtype=np.int8))
+        out = _outputs(sel.size)
         self._run_kernel(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel], fq, *out)
         for full, part in zip((accepted, late, mask, reason), out):
             full[sel] = part

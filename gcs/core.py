@@ -153,7 +153,6 @@ class Vessel:
     path_payload: dict | None = None
     next_path_id: int = 1
     plan_id_acked: int = -1
-    last_link_pub: float = -math.inf
     reached: int = -1
     bad_decode: int = 0
     last_boot_ms: int = -1
@@ -197,7 +196,6 @@ class GcsCore:
         self._replan_due: dict[int, float] = {}  # network -> time of the latest reason to replan
         self._members: dict[int, set[int]] = {}  # network -> vessel ids in the registry
         self._link_due: list[tuple[float, int]] = []  # heap of (next link report s, vessel id)
-        self._link_scheduled: set[int] = set()  # vessels heard on a link: reported from then on
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
         self._standard_seq: dict[int, int] = {}
@@ -400,11 +398,10 @@ class GcsCore:
     def _registry_event(self, ev, now_s: float) -> list[Action]:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.vid, Vessel(ev.vid))
-            self._members.setdefault(v.network, set()).add(ev.vid)
-            if ev.vid not in self._link_scheduled:
+            if not ev.again:  # new in the registry
+                self._members.setdefault(v.network, set()).add(ev.vid)
                 # its first link report at the next tick, then a period after its own: the
                 # reports of a fleet stay spread over the second instead of leaving in a burst
-                self._link_scheduled.add(ev.vid)
                 heapq.heappush(self._link_due, (now_s, ev.vid))
             self.dirty.add(ev.vid)
             found = "found again" if ev.again else "found"
@@ -457,12 +454,12 @@ class GcsCore:
         records = self.registry.vessels
         vids = records if network is None else self._members.get(network, ())
         for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep):
-            network, sysid = divmod(vid, STRIDE)
+            net, sysid = divmod(vid, STRIDE)
             v = self.vessels.get(vid)
             if v is not None and v.kind != "oceano":
-                out.setdefault(network, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
+                out.setdefault(net, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
             else:
-                out.setdefault(network, []).append(VesselTraffic(sysid))
+                out.setdefault(net, []).append(VesselTraffic(sysid))
         return out
 
     def _traffic_keys(self, now_s: float) -> dict[int, tuple]:
@@ -520,9 +517,7 @@ class GcsCore:
         period = self.config.link_stats_period_s
         while self._link_due and self._link_due[0][0] <= now_s:
             _, vid = heapq.heappop(self._link_due)
-            v = self.vessels[vid]
-            v.last_link_pub = now_s
-            actions.append(Publish("link", vid, self.link_payload(v, now_s)))
+            actions.append(Publish("link", vid, self.link_payload(self.vessels[vid], now_s)))
             heapq.heappush(self._link_due, (now_s + period, vid))
         return actions
 
@@ -834,12 +829,12 @@ class GcsCore:
         if verb == "start":
             vid = self._target(request)
             actions = self.start(vid)
-            return {"vessel": vid, "sysid": vid % STRIDE, "queued": ["arm", "mode AUTO"]}, actions
+            return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": ["arm", "mode AUTO"]}, actions
         if verb in ("hold", "resume"):
             mode = MODE_HOLD if verb == "hold" else MODE_AUTO
             vid = self._target(request)
             actions = self.set_mode(vid, mode)
-            return {"vessel": vid, "sysid": vid % STRIDE, "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
+            return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
         if verb == "set_rates":
             rate = request.get("rate_hz", self.config.rate_hz)
             cycle = request.get("cycle_s", self.config.cycle_s)
@@ -866,7 +861,8 @@ class GcsCore:
 
     def _status(self, v: Vessel, now_s: float) -> dict:
         rec = self.registry.vessels.get(v.vid)
-        out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind, "mode": ROVER_MODES.get(v.mode) if v.mode is not None else None,
+        out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind,
+               "mode": ROVER_MODES.get(v.mode) if v.mode is not None else None,
                "armed": v.armed, "lost": rec.lost if rec else True, "samples": v.samples,
                "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2)}
         if v.path is not None:

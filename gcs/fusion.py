@@ -42,7 +42,6 @@ def boat_envelope_config(a_max_mps2: float = 1.5, alpha_max_radps2: float = 0.6,
 
 # estimator component j comes from dialect measurement DIALECT_OF[j]
 DIALECT_OF = np.array([0, 2, 4, 1, 3, 5, 6, 7])
-_BITS_OF = DIALECT_OF  # validity bit of estimator component j
 
 
 class FusedState(NamedTuple):
@@ -79,7 +78,7 @@ class FusedState(NamedTuple):
 def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(t_s (B,), z (B, 8), valid (B, 8))`` in the estimator's component order."""
     rows = np.array([(s.time_boot_ms, *s.values, s.valid) for s in samples], dtype=float).reshape(len(samples), 10)
-    valid = ((rows[:, 9].astype(np.int64)[:, None] >> _BITS_OF) & 1).astype(bool)
+    valid = ((rows[:, 9].astype(np.int64)[:, None] >> DIALECT_OF) & 1).astype(bool)  # bit i: wire field i
     return rows[:, 0] * 1e-3, rows[:, 1 + DIALECT_OF], valid
 
 
@@ -137,8 +136,7 @@ class Fusion:
         every vessel, so a burst from the whole fleet costs one compiled pass.
         """
         out: list[FusedState] = []
-        todo = {vid: s for vid, s in ((vid, self._restart_after_gaps(vid, s)) for vid, s in batches.items() if s)
-                if s}
+        todo = {vid: self._restart_after_gaps(vid, s) for vid, s in batches.items() if s}
         while todo:
             vids = list(todo)
             counts = [len(todo[vid]) for vid in vids]

@@ -31,7 +31,7 @@ from .mavlink_out import MavlinkOut
 from .tlog import TlogWriter
 from .transport import Link, UdpLink, is_datagram, open_link
 from .uplink import UplinkTiming
-from .vessel_id import STRIDE
+from .vessel_id import split, vessel_id
 
 log = logging.getLogger("oceano.gcs")
 
@@ -127,7 +127,9 @@ class GcsService:
     def _open_standard(self, name: str, url: str, network: int) -> None:
         from .standard import StandardLink, VesselIO
 
-        vid = lambda sysid: network * STRIDE + sysid  # noqa: E731  (MAVSDK reports system ids 1..254)
+        def vid(sysid: int) -> int:
+            return vessel_id(network, sysid)
+
         io = VesselIO(samples=lambda sysid, samples, hb: self._on_standard(name, network, sysid, samples, hb),
                       mission=lambda sysid: self._standard_mission(vid(sysid)),
                       progress=lambda sysid: self.core.dirty.add(vid(sysid)),
@@ -145,7 +147,7 @@ class GcsService:
     def _on_raw_fix(self, vid: int, t_s: float, x_m: float, y_m: float) -> None:
         """A stock boat's receiver fix (GPS_RAW_INT): recorded for the fused-vs-raw check only."""
         if self._states_out is not None:
-            self._states_out.write(json.dumps({"schema": "oceano.gnss/1", "vessel": vid, "sysid": vid % STRIDE,
+            self._states_out.write(json.dumps({"schema": "oceano.gnss/1", "vessel": vid, "sysid": split(vid)[1],
                                                "t_s": round(t_s, 3),
                                                "x_m": round(x_m, 3), "y_m": round(y_m, 3)},
                                               separators=(",", ":")) + "\n")
@@ -164,7 +166,7 @@ class GcsService:
         if samples and self._states_out is not None:
             for smp in samples:
                 self._states_out.write(json.dumps(
-                    {"schema": "oceano.sample/1", "vessel": network * STRIDE + sysid, "sysid": sysid, "t_s": smp.t_s,
+                    {"schema": "oceano.sample/1", "vessel": vessel_id(network, sysid), "sysid": sysid, "t_s": smp.t_s,
                      "x_m": smp.x_m, "y_m": smp.y_m,
                      "valid": int(smp.valid)}, separators=(",", ":")) + "\n")
         self._execute(actions)
@@ -224,8 +226,9 @@ class GcsService:
             elif isinstance(a, Drive):
                 from .standard import StandardOp
 
-                ops = self._standard_ops.setdefault(a.vid // STRIDE, {})
-                ops.setdefault(a.vid % STRIDE, asyncio.Queue()).put_nowait(StandardOp(a.op, a.arg))
+                network, sysid = split(a.vid)
+                ops = self._standard_ops.setdefault(network, {})
+                ops.setdefault(sysid, asyncio.Queue()).put_nowait(StandardOp(a.op, a.arg))
             elif isinstance(a, Notice):
                 self.stats.notices += 1
                 getattr(log, a.level if a.level in ("info", "warning", "error") else "info")(a.text)
