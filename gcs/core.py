@@ -875,6 +875,7 @@ class GcsCore:
             if v.kind != "oceano":
                 out["uplink"]["mission_items_sent"] = v.path.items_sent
                 out["uplink"]["waypoints"] = v.path.waypoints
+                out["uplink"]["acks_inferred"] = v.path.acks_inferred
         return out
 
     # -------------------------------------------------------------- durability

@@ -232,10 +232,15 @@ class StandardMission:
         # After a new window, reports of the old one may still arrive; the old one's carry a seq
         # at least this (where the boat was when the upload began), the new one's start at 1.
         self._resync_below = 0
+        # A window whose upload failed for want of an answer (the MISSION_ACK may be the frame
+        # that was lost), and the seq the boat headed to in the old window when it began:
+        # while the boat holds the old window it never reports a lower one.
+        self._unconfirmed: tuple[Upload, int] | None = None
         self._retry_at = -math.inf
         self._upload_started = 0.0
         self.held_first = 0
         self.windows_sent = self.windows_acked = self.retries_total = self.failures = 0
+        self.acks_inferred = 0  # failed uploads the boat's reports showed it had taken
         self.last_ack_delay_s: float | None = None
         self.items_sent = 0
 
@@ -272,6 +277,7 @@ class StandardMission:
             end = w.first_k + len(w)
             if w.last or end - self.current_k > self.refill_items:
                 return None
+        self._unconfirmed = None
         first = self.current_k
         end = min(first + self.window_items, len(self.keep))
         sl = slice(first, end)
@@ -291,11 +297,37 @@ class StandardMission:
             self.failures += 1
             self.retries_total += 1
             self._retry_at = now_s + self.retry_s
+            if self.window is not None and up.first_k > self.window.first_k:
+                self._unconfirmed = (up, self._seq_at(up))
             return
+        self.last_ack_delay_s = now_s - self._upload_started
+        self._take(up)
+
+    def _seq_at(self, up: Upload) -> int:
+        """The seq the boat heads to in the window it holds when ``up`` (which starts there) begins."""
+        return max(2, up.first_k - self.window.first_k + 1)
+
+    def _take(self, up: Upload) -> None:
         old, self.window = self.window, up
         self.windows_acked += 1
-        self.last_ack_delay_s = now_s - self._upload_started
         self._resync_below = 0 if old is None else max(2, self.current_k - old.first_k + 1)
+
+    def _confirm(self, seq: int, below: int) -> None:
+        """Take the unconfirmed window if a report of ``seq`` can only be of it.
+
+        A MISSION_ACK lost on the way back fails the upload at the GCS (MAVSDK waits for it and
+        gives up) while the boat flies the new window. Its reports then start again at item 1,
+        below anything the old window could report: from the first of them the GCS reads
+        progress in the window the boat really holds, and plans the next one from there.
+        """
+        if self._unconfirmed is None or self.uploading is not None or not 1 <= seq < below:
+            return
+        up, _ = self._unconfirmed
+        self._unconfirmed = None
+        self._retry_at = -math.inf
+        self.acks_inferred += 1
+        self._take(up)
+        self._resync_below = 0  # this report is of the new window
 
     def _trusted(self, seq: int) -> bool:
         if not self._resync_below:
@@ -308,6 +340,8 @@ class StandardMission:
     # -- progress
     def on_current(self, seq: int, mission_state: int | None = None) -> bool:
         """MISSION_CURRENT: the boat heads to item ``seq`` of the window it holds; True on a change."""
+        if self._unconfirmed is not None:
+            self._confirm(seq, self._unconfirmed[1])
         w = self.window
         if w is None or self.uploading is not None or not self._trusted(seq):
             return False  # the seq may be of the old or the new window
@@ -320,6 +354,8 @@ class StandardMission:
 
     def on_reached(self, seq: int) -> bool:
         """MISSION_ITEM_REACHED of item ``seq``; True on a change."""
+        if self._unconfirmed is not None:
+            self._confirm(seq, self._unconfirmed[1] - 1)  # the item reached before the upload is below it
         w = self.window
         if w is None or self.uploading is not None or not 1 <= seq <= len(w) or not self._trusted(seq):
             return False

@@ -131,6 +131,44 @@ def test_a_failed_upload_is_retried_after_a_pause():
     assert m.next_upload(6.5) is not None
 
 
+def _flying_window_two(m: StandardMission):
+    """Window 1 acked, the boat past its 6th waypoint, window 2 (from waypoint 6) uploading."""
+    m.next_upload(0.0)
+    m.on_uploaded(True, 1.0)
+    for seq in range(1, 7):
+        m.on_reached(seq)
+    up = m.next_upload(2.0)
+    assert up is not None and up.first_k == 6 and m.current_k == 6
+    return up
+
+
+def test_a_window_whose_ack_was_lost_is_taken_from_the_boats_reports():
+    m = _mission(retry_s=5.0)
+    up = _flying_window_two(m)
+    m.on_uploaded(False, 3.0)  # MAVSDK gave up waiting for the MISSION_ACK; the boat took the window
+    assert m.window.first_k == 0 and m.failures == 1
+    assert m.on_current(2)  # item 2 of the new window: the old one could only say 7 or more
+    assert m.window is up and m.acks_inferred == 1 and m.current_k == 7
+    assert m.on_reached(2) and m.current_k == 8
+    assert m.next_upload(3.5) is None  # no retry of a window the boat holds
+    for seq in range(3, 7):
+        m.on_reached(seq)
+    assert m.next_upload(4.0).first_k == 12  # the next one follows on from the real progress
+
+
+def test_a_window_the_boat_refused_is_not_taken_and_is_retried():
+    m = _mission(retry_s=5.0)
+    _flying_window_two(m)
+    m.on_uploaded(False, 3.0)
+    assert m.on_current(7) is False and m.on_reached(6) is False  # still the old window
+    assert m.on_current(8) and m.current_k == 7 and m.window.first_k == 0 and m.acks_inferred == 0
+    retry = m.next_upload(8.5)
+    assert retry is not None and retry.first_k == 7
+    m.on_uploaded(False, 9.0)
+    assert not m.on_current(0)  # no mission on board is no evidence either
+    assert m.window.first_k == 0 and m.acks_inferred == 0
+
+
 def test_url_and_timeouts():
     assert mavsdk_url("udpin:0.0.0.0:14560") == "udpin://0.0.0.0:14560"
     assert mavsdk_url("serial:/dev/ttyUSB0:57600") == "serial:///dev/ttyUSB0:57600"
