@@ -293,6 +293,11 @@ class Encoder:
     def signed(self) -> bool:
         return self.signing_key is not None
 
+    def max_frame_len(self, msgid: int) -> int:
+        """Bytes of a frame of message ``msgid`` at most (MAVLink 2 trims trailing zero bytes of
+        the payload, so the frame may be shorter): a budget check that costs no encoding."""
+        return HEADER_V2 + _MAX_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
+
     def encode(self, message) -> bytes:
         """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``)."""
         msg = message.to_mavlink() if hasattr(message, "to_mavlink") else message

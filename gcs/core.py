@@ -35,6 +35,7 @@ from dialect.stream import BadFrame, Encoder, Frame, FrameParser
 from planner import GeoOrigin, VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
+from ._display import display_rows
 from .errors import GcsError
 from .fusion import FusedState, Fusion
 from .linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
@@ -49,6 +50,8 @@ ROVER_MODES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10
                12: "SMART_RTL", 15: "GUIDED"}
 MODE_AUTO, MODE_HOLD = 10, 4
 SLOT_CHECK_PERIOD_S = 1.0
+REPLAN_MIN_INTERVAL_S = 0.25
+MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
 
 
 class CommandError(GcsError, ValueError):
@@ -194,6 +197,7 @@ class GcsCore:
         self._rr: dict[int, int] = {}  # round-robin start of each network's uplink
         self._next_slot_check_s = -math.inf
         self._replan_due: dict[int, float] = {}  # network -> time of the latest reason to replan
+        self._last_replan_s: dict[int, float] = {}
         self._members: dict[int, set[int]] = {}  # network -> vessel ids in the registry
         self._link_due: list[tuple[float, int]] = []  # heap of (next link report s, vessel id)
         self._pending: dict[int, list[dm.VesselSample]] = {}
@@ -259,12 +263,25 @@ class GcsCore:
         pending, self._pending = self._pending, {}
         return actions + self._fuse(pending)
 
-    def _due_replans(self) -> list[Action]:
+    def _due_replans(self, now_s: float | None = None) -> list[Action]:
+        """Replan the networks that asked for it, each at most every :data:`REPLAN_MIN_INTERVAL_S`.
+
+        A plan goes out in its network's next cycle, so planning more often than a few times a
+        cycle changes nothing on the air; a fleet found at once (a thousand vessels within a
+        second) then costs a few replans, not one per vessel. ``now_s`` None (a flush): the time
+        of the request.
+        """
         actions: list[Action] = []
-        while self._replan_due:
-            network, now_s = self._replan_due.popitem()
-            actions += self._replan(now_s, network)
+        for network, asked_s in list(self._replan_due.items()):
+            t = asked_s if now_s is None else max(now_s, asked_s)
+            if t - self._last_replan_s.get(network, -math.inf) >= REPLAN_MIN_INTERVAL_S:
+                actions += self._replan_pending(t, network)
         return actions
+
+    def _replan_pending(self, now_s: float, network: int) -> list[Action]:
+        del self._replan_due[network]
+        self._last_replan_s[network] = now_s
+        return self._replan(now_s, network)
 
     @property
     def standard_rates_hz(self) -> tuple[tuple[str, float], ...]:
@@ -379,16 +396,17 @@ class GcsCore:
             actions.append(Notice("warning", f"{v.name}: {exc}", vid))
 
     def _fuse(self, pending: dict[int, list[dm.VesselSample]]) -> list[Action]:
-        actions: list[Action] = []
         for vid, samples in pending.items():
             samples.sort(key=lambda s: s.time_boot_ms)
             self.vessels[vid].samples += len(samples)
             self.stats["samples"] += len(samples)
-        for state in self.fusion.fuse(pending):
-            v = self.vessels[state.vid]
+        states = self.fusion.fuse(pending)
+        if not states:
+            return []
+        vessels = [self.vessels[s.vid] for s in states]
+        for v, state in zip(vessels, states):
             v.fused = state
-            actions.append(Publish("state", state.vid, self.state_payload(v)))
-        return actions
+        return [Publish("state", v.vid, p) for v, p in zip(vessels, self._state_payloads(vessels, states))]
 
     def _same_origin(self, o: dm.Origin) -> bool:
         ref = self.config.origin
@@ -462,8 +480,20 @@ class GcsCore:
                 out.setdefault(net, []).append(VesselTraffic(sysid))
         return out
 
-    def _traffic_keys(self, now_s: float) -> dict[int, tuple]:
-        return {n: tuple((t.sysid, t.kind) for t in ts) for n, ts in self._traffic(now_s).items()}
+    def _slot_released(self, now_s: float, network: int) -> bool:
+        """Whether a vessel of ``network``'s plan has been silent for ``release_slot_after_s``.
+
+        Vessels that join are replanned for when they are found; leaving is the only change
+        this looks for, without building the traffic of the whole fleet (1 ms a second).
+        """
+        keep = self.config.release_slot_after_s
+        records = self.registry.vessels
+        base = network * STRIDE
+        for sysid, _ in self._plan_keys.get(network, ()):
+            r = records.get(base + sysid)
+            if r is None or now_s - r.last_seen_s > keep:
+                return True
+        return False
 
     def _traffic_key(self, now_s: float, network: int) -> tuple:
         return tuple((t.sysid, t.kind) for t in self._traffic(now_s, network).get(network, []))
@@ -496,21 +526,21 @@ class GcsCore:
         actions: list[Action] = []
         for ev in self.registry.tick(now_s):
             actions.extend(self._registry_event(ev, now_s))
-        actions += self._due_replans()
+        actions += self._due_replans(now_s)
         if self.plans and now_s >= self._next_slot_check_s:
             # Slots are released after tens of seconds of silence: a check a second is plenty, and
             # with a thousand vessels one costs about a millisecond.
             self._next_slot_check_s = now_s + SLOT_CHECK_PERIOD_S
-            keys = self._traffic_keys(now_s)
-            for network in list(self.plans):
-                if self._plan_keys.get(network) != keys.get(network, ()):
-                    actions.extend(self._replan(now_s, network))  # a vessel silent for long gives its slot back
+            for network in [n for n in self.plans if self._slot_released(now_s, n)]:
+                actions.extend(self._replan(now_s, network))  # a vessel silent for long gives its slot back
         for network, plan in self.plans.items():
             due = self._next_cycle_s.get(network)
             if due is not None and now_s >= due:
                 # Keep the cycle's phase; skip whole cycles if the caller was late.
                 missed = math.floor((now_s - due) / plan.cycle_s)
                 self._next_cycle_s[network] = due + (missed + 1) * plan.cycle_s
+                if network in self._replan_due:  # the cycle sends the plan: make it current
+                    actions.extend(self._replan_pending(now_s, network))
                 actions.extend(self._cycle(now_s, network))
         # Link reports, each vessel a period after its last (a heap of due times: with a
         # thousand vessels a scan of all of them at every tick cost 5 % of a core).
@@ -523,10 +553,11 @@ class GcsCore:
 
     def _destinations(self, network: int) -> list[tuple[str, object]]:
         seen: dict[tuple[str, str], tuple[str, object]] = {}
-        for r in self.registry.active():
-            if r.kind != "oceano" or r.vid // STRIDE != network:
-                continue
-            seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
+        records = self.registry.vessels
+        for vid in self._members.get(network, ()):
+            r = records[vid]
+            if r.kind == "oceano" and not r.lost:
+                seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
         return list(seen.values())
 
     def _send_to(self, v: Vessel, data: bytes) -> Send | None:
@@ -547,8 +578,9 @@ class GcsCore:
             actions.append(Send(link, addr, beacon))
         budget = plan.uplink_bytes_per_cycle
         bps = plan.bytes_per_s
-        vessels = [v for v in (self.vessels.get(r.vid) for r in self.registry.active() if r.vid // STRIDE == network)
-                   if v is not None and v.kind == "oceano"]
+        records = self.registry.vessels
+        vessels = [v for v in (self.vessels.get(vid) for vid in sorted(self._members.get(network, ()))
+                               if not records[vid].lost) if v is not None and v.kind == "oceano"]
         if not vessels:
             return actions
         # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
@@ -557,7 +589,7 @@ class GcsCore:
         self._rr[network] = rr + 1
         order = vessels[start:] + vessels[:start]
         progress = True
-        while progress and budget > 0:
+        while progress and budget >= MIN_FRAME_BYTES:
             progress = False
             for v in order:
                 frame, events = self._next_uplink(v, now_s, budget, bps)
@@ -571,7 +603,7 @@ class GcsCore:
                 if send is not None:
                     actions.append(send)
                 progress = True
-                if budget <= 0:
+                if budget < MIN_FRAME_BYTES:
                     break
         return actions
 
@@ -582,9 +614,9 @@ class GcsCore:
         encoder = self._encoder(v.network)
         for item in v.setup:
             if now_s - item.sent_at >= timing.timeout(cycle, 0.05):
+                if encoder.max_frame_len(item.msgid) > budget:
+                    return None, []  # checked before encoding: an unsent frame must not take a seq
                 data = encoder.encode(item.message)
-                if len(data) > budget:
-                    return None, []
                 item.sent_at = now_s
                 item.retries += 1
                 return data, []
@@ -607,28 +639,36 @@ class GcsCore:
 
     # ----------------------------------------------------------------- payloads
     def state_payload(self, v: Vessel) -> dict:
-        s = v.fused
-        assert s is not None
-        lat, lon = self._geodetic(s.x_m, s.y_m)
-        payload = {
-            "schema": SCHEMA_STATE, "fleet": self.config.fleet, "vessel": v.vid, "network": v.network,
-            "sysid": v.sysid, "kind": v.kind,
-            "t_s": round(s.t_s, 3), "x_m": round(s.x_m, 3), "y_m": round(s.y_m, 3),
-            "lat_deg": round(lat, 8), "lon_deg": round(lon, 8),
-            "vx_mps": round(s.vx_mps, 3), "vy_mps": round(s.vy_mps, 3),
-            "speed_mps": round(s.speed_mps, 3), "heading_rad": round(s.heading_rad, 4),
-            "yaw_rate_radps": round(s.yaw_rate_radps, 4),
-            "sigma_x_m": round(s.sigma_x_m, 3), "sigma_y_m": round(s.sigma_y_m, 3),
-            "sigma_pos_m": round(s.sigma_pos_m, 3), "sigma_heading_rad": round(s.sigma_heading_rad, 4),
-            "masked": s.masked, "mode": ROVER_MODES.get(v.mode, str(v.mode)) if v.mode is not None else None,
-            "armed": v.armed,
-        }
-        if v.path is not None:
-            payload["mission"] = {"path_id": v.path.path_id, "current_index": v.path.current_index,
-                                  "total": v.path.total, "held_end": v.path.held_end,
-                                  "progress": round(v.path.current_index / max(1, v.path.total - 1), 4),
-                                  "finished": v.path.finished}
-        return payload
+        """The ``oceano.state/1`` payload of a vessel's latest fused state."""
+        assert v.fused is not None
+        return self._state_payloads([v], [v.fused])[0]
+
+    def _state_payloads(self, vessels: list[Vessel], states: list[FusedState]) -> list[dict]:
+        """One ``oceano.state/1`` payload per state (of ``vessels[i]``), rounded for display.
+
+        The numbers of all states are rounded and converted together (a flush publishes
+        thousands a second; per value, ``round`` was a third of a payload's cost).
+        """
+        rows = display_rows(np.array(states, dtype=float), self._geo).tolist()
+        fleet = self.config.fleet
+        out = []
+        for v, s, (t, x, y, vx, vy, speed, sx, sy, spos, hdg, yaw, shdg, la, lo) in zip(vessels, states, rows):
+            payload = {
+                "schema": SCHEMA_STATE, "fleet": fleet, "vessel": v.vid, "network": v.network,
+                "sysid": v.sysid, "kind": v.kind, "t_s": t, "x_m": x, "y_m": y, "lat_deg": la, "lon_deg": lo,
+                "vx_mps": vx, "vy_mps": vy, "speed_mps": speed, "heading_rad": hdg, "yaw_rate_radps": yaw,
+                "sigma_x_m": sx, "sigma_y_m": sy, "sigma_pos_m": spos, "sigma_heading_rad": shdg,
+                "masked": s.masked, "mode": ROVER_MODES.get(v.mode, str(v.mode)) if v.mode is not None else None,
+                "armed": v.armed,
+            }
+            if v.path is not None:
+                path = v.path
+                payload["mission"] = {"path_id": path.path_id, "current_index": path.current_index,
+                                      "total": path.total, "held_end": path.held_end,
+                                      "progress": round(path.current_index / max(1, path.total - 1), 4),
+                                      "finished": path.finished}
+            out.append(payload)
+        return out
 
     def link_payload(self, v: Vessel, now_s: float) -> dict:
         rec = self.registry.vessels[v.vid]
@@ -654,20 +694,27 @@ class GcsCore:
                              "last_ack_delay_s": v.path.last_ack_delay_s}
         return out
 
-    def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
-        """WGS-84 of a local ENU point, linearised at the origin (the per-state hot path).
+    def _geodetic(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """WGS-84 of local ENU points, linearised at the origin (the per-state hot path).
 
         The degrees per metre come from the same pymap3d conversion the paths use, so states
         and paths agree; with the two second-order terms below the error is under 1 mm at 1 km
-        from the origin and about 1 cm at 4 km (a full conversion costs 0.1 ms, this one 0.4 µs).
+        from the origin and about 1 cm at 4 km (a full conversion costs 0.1 ms).
         """
         o = self.config.origin
         # The tangent plane's east axis leaves the parallel towards the equator by x^2 tan(phi) / 2R.
         north = y_m - x_m * x_m * math.tan(math.radians(o.lat_deg)) / (2 * 6_371_000.0)
         lat = o.lat_deg + north * self._deg_per_m[1]
         # A degree of longitude shrinks with the cosine of the latitude the point is at.
-        scale = math.cos(math.radians(o.lat_deg)) / math.cos(math.radians(lat))
+        scale = math.cos(math.radians(o.lat_deg)) / np.cos(np.radians(lat))
         return lat, o.lon_deg + x_m * self._deg_per_m[0] * scale
+
+    @functools.cached_property
+    def _geo(self) -> np.ndarray:
+        """The constants of :meth:`_geodetic` for :func:`gcs._display.display_rows`."""
+        lat0 = math.radians(self.config.origin.lat_deg)
+        return np.array([self.config.origin.lat_deg, self.config.origin.lon_deg, self._deg_per_m[1],
+                         self._deg_per_m[0], math.tan(lat0) / (2 * 6_371_000.0), math.cos(lat0)])
 
     @functools.cached_property
     def _deg_per_m(self) -> tuple[float, float]:

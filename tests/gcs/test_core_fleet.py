@@ -1,0 +1,92 @@
+"""The core with a large fleet on one network: how often it plans, what it sends, what it frees."""
+
+from __future__ import annotations
+
+from dialect import messages as dm
+from dialect._generated import oceano as mav
+from dialect.budget import realistic_samples
+from dialect.stream import Encoder, Frame, FrameParser
+from gcs.core import REPLAN_MIN_INTERVAL_S, CoreConfig, GcsCore, Notice, Send
+
+N = 100  # what a 115 200 baud radio holds at 1 Hz
+
+
+def _first_frame(sysid: int, t_ms: int = 0) -> bytes:
+    samples = [dm.VesselSample(t_ms + 200 * k, *s.values, s.valid) for k, s in enumerate(realistic_samples(5))]
+    return Encoder(sysid, 1).encode(dm.SampleBatch(tuple(samples)))
+
+
+def _fleet_found_within_half_a_second(core: GcsCore) -> list:
+    actions = []
+    for k in range(N):  # one vessel every 2.5 ms, each flushed on its own as the service does
+        actions += core.receive("radio", ("127.0.0.1", 10_000 + k), _first_frame(k + 1), 0.5 * k / N)
+    return actions
+
+
+def _plan_notices(actions) -> list[str]:
+    return [a.text for a in actions if isinstance(a, Notice) and a.text.startswith("link plan")]
+
+
+def test_a_fleet_found_at_once_is_planned_a_few_times_and_the_cycle_sends_the_latest() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, baud=115_200))
+    core.add_link("radio")
+    actions = _fleet_found_within_half_a_second(core)
+    # The first vessel is planned at once; the rest at most every REPLAN_MIN_INTERVAL_S.
+    assert 1 <= len(_plan_notices(actions)) <= 0.5 / REPLAN_MIN_INTERVAL_S + 1
+    assert len(core.plans[0].slots) < N
+    actions = core.tick(0.5)
+    assert len(core.plans[0].slots) == N  # planned before the cycle that sends the plan
+    sent = [f for a in actions if isinstance(a, Send)
+            for f in FrameParser(datagram=True).feed(a.data) if isinstance(f, Frame)]
+    plans = {f.message.plan_id for f in sent if f.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN}
+    assert plans == {core.plans[0].plan_id}
+
+
+def test_the_gcs_frames_carry_consecutive_sequence_numbers_when_its_slot_is_full() -> None:
+    # Each boat counts gaps in the GCS's sequence as lost uplink frames: a frame that did not
+    # fit the slot must not have taken a number. A 4 % uplink reserve (17 bytes after the beacon)
+    # holds no setup frame: only the beacon goes.
+    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, uplink_reserve=0.04))
+    core.add_link("radio")
+    actions = []
+    for sysid in (1, 2, 3):
+        actions += core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid), 0.0)
+    assert 12 <= core.plans[0].uplink_bytes_per_cycle < 26
+    for k in range(12):
+        for sysid in (1, 2, 3):  # the boats keep talking (a lost boat is sent no beacon)
+            core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid, 1000 * k + 1000), float(k))
+        actions += core.tick(float(k))
+    frames = list(dict.fromkeys(a.data for a in actions if isinstance(a, Send)))  # a beacon goes to every boat
+    sent = [f for data in frames for f in FrameParser(datagram=True).feed(data) if isinstance(f, Frame)]
+    assert len(sent) >= 6 and {f.msgid for f in sent} == {mav.MAVLINK_MSG_ID_HEARTBEAT}
+    seqs = [f.seq for f in sent]
+    assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:])), seqs
+
+
+def test_a_vessel_silent_for_long_gives_its_slot_back() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, release_slot_after_s=10.0, lost_after_s=3.0))
+    core.add_link("radio")
+    for sysid in (1, 2, 3):
+        core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid), 0.0)
+    core.tick(0.0)
+    assert [s.sysid for s in core.plans[0].slots] == [1, 2, 3]
+    for k in range(1, 15):  # vessels 1 and 3 keep talking, 2 falls silent
+        t = float(k)
+        for sysid in (1, 3):
+            core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid, 1000 * k), t)
+        core.tick(t)
+        if k < 10:
+            assert [s.sysid for s in core.plans[0].slots] == [1, 2, 3], k  # lost is not yet gone
+    assert [s.sysid for s in core.plans[0].slots] == [1, 3]
+
+
+def test_the_encoders_frame_bound_holds_for_every_message_and_is_exact_without_trailing_zeros() -> None:
+    enc = Encoder(1, 1)
+    signed = Encoder(1, 1, signing_key=bytes(range(32)), clock=lambda: 1.7e9)
+    for msgid, cls in mav.mavlink_map.items():
+        assert enc.max_frame_len(msgid) == 12 + cls.unpacker.size
+        assert signed.max_frame_len(msgid) == 25 + cls.unpacker.size
+    full = mav.MAVLink_oceano_origin_message(7, 1, 570525000, 99270000, 12345)  # its last byte is not zero
+    assert len(enc.encode(full)) == enc.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN)
+    short = mav.MAVLink_oceano_origin_message(0, 0, 570525000, 99270000, 0)
+    assert len(enc.encode(short)) < enc.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN)
