@@ -5,8 +5,9 @@
 path (``FleetFilter._predict_update`` with :func:`estimator.measurement.prepare`) does for
 the whole batch:
 
-1. time policy: a sample not strictly after its vessel's last time is late (counted,
-   dropped); a vessel without a prior is left to the caller (``initial_state``);
+1. a vessel without a prior initialises from its first sample with a position
+   (:func:`estimator.measurement.initial_state`, isotropic); time policy: a sample not
+   strictly after its vessel's last time is late (counted, dropped);
 2. predict ``x = F x``, ``P = F P Fᵀ + Q`` per axis block, with ``F`` and ``Q`` of the
    drag model from its Taylor series (:meth:`DragModel.series
    <estimator.models.DragModel.series>`) or of the paper model in closed form;
@@ -53,9 +54,9 @@ from estimator.measurement import COMPONENTS, GATE, INVALID, LOST, NO_HEADING, N
 #: Process model kinds.
 DRAG, PAPER = 0, 1
 #: Bits of a non-negative return value: some samples were left to the caller because their
-#: vessel has no prior, because their step is beyond the drag series, or (``ordered``)
-#: because an earlier sample of their vessel in the same batch was left for one of those.
-HAS_UNINITIALISED, HAS_DEFERRED, HAS_PENDING = 1, 2, 4
+#: step is beyond the drag series, or (``ordered``) because an earlier sample of their vessel
+#: in the same batch was left for that reason.
+HAS_DEFERRED, HAS_PENDING = 2, 4
 #: Negative return values: nothing was written.
 BAD_SLOT, REPEATED_SLOT, BAD_DT = -1, -2, -3
 
@@ -110,12 +111,13 @@ _SIGNATURE = _i8(
     # model: kind, series, terms, per_u, max_u, kmax, k, q, fq
     _i8, _array(_f8, 2, True), _array(_i8, 1, True), _f8, _f8, _f8, _array(_f8, 1, True),
     _array(_f8, 1, True), _array(_f8, 3, True),
-    # measurement: var, r_acc, max_hvar, gate
-    _array(_f8, 1, True), _f8, _f8, _f8,
+    # measurement: var, r_acc, max_hvar, gate; prior: init_var
+    _array(_f8, 1, True), _f8, _f8, _f8, _array(_f8, 1, True),
     # ordered (slots may repeat)
     _b1,
-    # outputs: accepted, late, mask, reason, x_out, var_out
-    _array(_b1, 1), _array(_b1, 1), _array(_b1, 2), _array(_i1, 2), _array(_f8, 2), _array(_f8, 2),
+    # outputs: accepted, late, mask, reason, left, x_out, var_out
+    _array(_b1, 1), _array(_b1, 1), _array(_b1, 2), _array(_i1, 2), _array(_b1, 1), _array(_f8, 2),
+    _array(_f8, 2),
 )
 
 
@@ -123,9 +125,9 @@ _SIGNATURE = _i8(
 def fleet_step(x, P, t, active, init, masked, samples, stamp,
                idx, t_s, z, valid, lost,
                kind, series, terms, per_u, max_u, kmax, k, q, fq,
-               var, r_acc, max_hvar, gate,
+               var, r_acc, max_hvar, gate, init_var,
                ordered,
-               accepted, late, mask, reason, x_out, var_out):
+               accepted, late, mask, reason, left, x_out, var_out):
     """Predict and fuse B samples, one vessel after the other.
 
     Parameters
@@ -154,16 +156,23 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
         Largest predicted heading variance that may rotate accelerations, rad².
     gate : float
         χ²(1) threshold (``inf``: no gate).
+    init_var : ndarray, (9,)
+        Prior variances of the state entries a first sample does not measure
+        (:class:`~estimator.config.InitConfig`).
     ordered : bool
         Slots may repeat: the samples of one slot are fused in the order given, each
-        predicted from the one before. Once a sample of a slot is left to the caller (no
-        prior, or deferred), the later samples of that slot are left too (pending). A time
-        of +inf is then an error for any vessel.
+        predicted from the one before. Once a sample of a slot is left to the caller
+        (deferred), the later samples of that slot are left too (pending). A time of +inf
+        is then an error for any vessel.
     accepted, late : ndarray of bool, (B,)
-        Out: sample fused; sample late (dropped, counted). Neither for the samples left to
-        the caller: vessels without a prior, and deferred steps.
+        Out: sample fused (or the vessel initialised from it); sample late (dropped,
+        counted). Neither for a first sample without a position (counted), nor for the
+        samples left to the caller.
     mask, reason : ndarray, (B, 8)
-        Out: components used and reason codes (all False / 0 unless accepted).
+        Out: components used and reason codes (all False / 0 unless fused: an initialising
+        sample has none, as in the numpy path).
+    left : ndarray of bool, (B,)
+        Out: the sample was left to the caller (deferred, or pending behind one).
     x_out, var_out : ndarray, (B, 9) or (0, 9)
         Out, when B rows are given: each accepted sample's posterior state and marginal
         variances in state order (NaN for the others).
@@ -171,8 +180,8 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
     Returns
     -------
     int
-        Bits :data:`HAS_UNINITIALISED` (some vessels have no prior), :data:`HAS_DEFERRED`
-        (some drag steps are beyond the series), :data:`HAS_PENDING`; or, with nothing written,
+        Bits :data:`HAS_DEFERRED` (some drag steps are beyond the series) and
+        :data:`HAS_PENDING`; or, with nothing written,
         :data:`BAD_SLOT`, :data:`REPEATED_SLOT` or :data:`BAD_DT` (non-finite step).
     """
     B = idx.size
@@ -204,19 +213,54 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
         for m in range(8):
             mask[b, m] = False
             reason[b, m] = 0
-        accepted[b] = late[b] = False
+        accepted[b] = late[b] = left[b] = False
         if outputs:
             for e in range(9):
                 x_out[b, e] = var_out[b, e] = math.nan
         i = idx[b]
         if ordered and stamp[i] == 1:
             flags |= HAS_PENDING
+            left[b] = True
+            continue
+        if not init[i]:
+            # ---- the prior from the first sample with a position (measurement.initial_state,
+            # isotropic): measured entries take the value and the sensor variance, the
+            # accelerations only if the measured heading can rotate them, the rest 0 and
+            # init_var; no mask or reason, as the numpy path
+            for m in range(8):
+                used[m] = valid[b, m] and math.isfinite(z[b, m]) and not lost[b]
+            if not (used[0] and used[3]):
+                samples[i, 2] += 1
+                continue
+            pair = used[_IAX] and used[_IAY] and used[_IHDG]
+            used[_IAX] = pair
+            used[_IAY] = pair
+            for m in range(8):
+                zz[m] = z[b, m] if used[m] else 0.0
+                r[m] = var[m]
+            ch, sh = math.cos(zz[_IHDG]), math.sin(zz[_IHDG])
+            ax, ay = zz[_IAX], zz[_IAY]
+            r[_IAX] = r[_IAY] = (ax * ax + ay * ay) * var[_IHDG] + r_acc
+            zz[_IAX] = ch * ax - sh * ay
+            zz[_IAY] = sh * ax + ch * ay
+            zz[_IHDG] = _wrap_angle(zz[_IHDG])
+            for a in range(3):
+                for n in range(6):
+                    P[n, a, i] = 0.0
+                for c in range(3):
+                    e = 3 * a + c
+                    measured = e < 8 and used[e]
+                    x[c, a, i] = zz[e] if measured else 0.0
+                    P[_UI[c, c], a, i] = r[e] if measured else init_var[e]
+                    if outputs:
+                        x_out[b, e] = x[c, a, i]
+                        var_out[b, e] = P[_UI[c, c], a, i]
+            t[i] = t_s[b]
+            init[i] = True
+            samples[i, 0] += 1
+            accepted[b] = True
             continue
         # ---- time policy (FleetFilter._step_chunk)
-        if not init[i]:
-            flags |= HAS_UNINITIALISED
-            stamp[i] = 1
-            continue
         if not t_s[b] > t[i]:
             late[b] = True
             samples[i, 1] += 1
@@ -226,6 +270,7 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
         if not given and kind == DRAG and kmax * dt > max_u:
             flags |= HAS_DEFERRED  # beyond the series: F, Q by expm, in the caller
             stamp[i] = 1
+            left[b] = True
             continue
 
         for a in range(3):

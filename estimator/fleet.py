@@ -419,17 +419,17 @@ class FleetFilter:
             # the kernel writes every output of every sample it is given (NaN posteriors for
             # those it does not fuse): the first pass fills the result arrays directly
             outs = _outputs(B)
-            x_out, var_out = np.empty((B, 9)), np.empty((B, 9))
+            x_out, var_out, was_left = np.empty((B, 9)), np.empty((B, 9)), np.empty(B, dtype=bool)
             idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
-            flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, *outs, ordered=True, x_out=x_out,
-                                     var_out=var_out)
+            flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, *outs, was_left, ordered=True,
+                                     x_out=x_out, var_out=var_out)
             if flags < 0:
                 self._raise_kernel_error(flags, idx, t_s)
             pending = np.arange(B)  # samples the last kernel pass was given
             while flags:
-                # Left by the kernel: per vessel, the first such sample (no prior yet, or a
-                # step beyond the drag series) goes through step(), the later ones again.
-                left = pending[~outs[0][pending] & ~outs[1][pending]]
+                # Left by the kernel: per vessel, the first such sample (a step beyond the drag
+                # series) goes through step(), the later ones through the kernel again.
+                left = pending[was_left]
                 _, first = np.unique(idx[left], return_index=True)
                 head = np.sort(left[first])
                 self._step_into(head, idx, t_s, z, valid, lost, outs, x_out, var_out)
@@ -437,9 +437,10 @@ class FleetFilter:
                 if not pending.size:
                     break
                 part = _outputs(pending.size)
-                xo, vo = np.empty((pending.size, 9)), np.empty((pending.size, 9))
+                xo, vo, was_left = np.empty((pending.size, 9)), np.empty((pending.size, 9)), np.empty(
+                    pending.size, dtype=bool)
                 flags = self._run_kernel(idx[pending], t_s[pending], z[pending], valid[pending], lost[pending],
-                                         _NO_FQ, *part, ordered=True, x_out=xo, var_out=vo)
+                                         _NO_FQ, *part, was_left, ordered=True, x_out=xo, var_out=vo)
                 for full, p in zip(outs, part):
                     full[pending] = p
                 x_out[pending], var_out[pending] = xo, vo
@@ -465,44 +466,42 @@ class FleetFilter:
         else:  # the paper model: closed-form entries, no series
             series = (kern.PAPER, np.zeros((1, 27)), np.zeros(1, dtype=np.int64), 0.0, np.inf, 0.0)
         r_acc = max(s * s for s in cfg.noise.accel_sigma_mps2)  # the isotropic bound
-        noise = (sensor_variances(cfg.noise), r_acc, cfg.max_heading_sigma_rad ** 2)
+        noise = (sensor_variances(cfg.noise), r_acc, cfg.max_heading_sigma_rad ** 2,
+                 np.asarray(cfg.init.sigma, dtype=float) ** 2)
         return series + (model.k, model.q), noise
 
-    def _run_kernel(self, idx, t_s, z, valid, lost, fq, accepted, late, mask, reason,
+    def _run_kernel(self, idx, t_s, z, valid, lost, fq, accepted, late, mask, reason, left,
                     ordered=False, x_out=_NO_OUT, var_out=_NO_OUT) -> int:
-        (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar) = self._kernel_args
+        (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar, init_var) = self._kernel_args
         return self._kernel.fleet_step(
             self._x, self._P, self._t, self._active, self._init, self._masked, self._samples, self._stamp,
             idx, t_s, z, valid, lost,
             kind, series, terms, per_u, max_u, kmax, k, q, fq,
-            var, r_acc, max_hvar, self.gate_threshold,
+            var, r_acc, max_hvar, self.gate_threshold, init_var,
             ordered,
-            accepted, late, mask, reason, x_out, var_out,
+            accepted, late, mask, reason, left, x_out, var_out,
         )
 
     def _step_compiled(self, idx, t_s, z, valid, lost) -> FleetStepResult:
-        """:meth:`step` by the compiled kernel; vessels without a prior initialise in numpy."""
-        kern = self._kernel
+        """:meth:`step` by the compiled kernel (vessels without a prior initialise in it)."""
         idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
         accepted, late, mask, reason = _outputs(idx.size)
-        flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason)
+        left = np.empty(idx.size, dtype=bool)
+        flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason, left)
         if flags < 0:
             self._raise_kernel_error(flags, idx, t_s)
-        if flags & kern.HAS_DEFERRED:
-            self._step_deferred(idx, t_s, z, valid, lost, accepted, late, mask, reason)
-        if flags & kern.HAS_UNINITIALISED:
-            self._initialise(idx, ~self._init[idx], z.T, valid.T, lost, t_s, accepted)
+        if flags & self._kernel.HAS_DEFERRED:
+            self._step_deferred(np.flatnonzero(left), idx, t_s, z, valid, lost, accepted, late, mask, reason)
         return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason)
 
-    def _step_deferred(self, idx, t_s, z, valid, lost, accepted, late, mask, reason) -> None:
-        """Second kernel pass over the samples it deferred (initialised, not late, not
-        fused: steps beyond the drag series' range) with the model's expm F and Q blocks."""
-        sel = np.flatnonzero(~accepted & ~late & self._init[idx])
+    def _step_deferred(self, sel, idx, t_s, z, valid, lost, accepted, late, mask, reason) -> None:
+        """Second kernel pass over the samples ``sel`` it deferred (steps beyond the drag
+        series' range) with the model's expm F and Q blocks."""
         F, Q = self.model.blocks(t_s[sel] - self._t[idx[sel]])  # (3, 3, axis, n)
         fq = np.concatenate([F.reshape(9, 3, -1), Q[_UNIQUE_ROWS, _UNIQUE_COLS]])  # (15, axis, n)
         fq = np.ascontiguousarray(fq.transpose(2, 1, 0))
         out = _outputs(sel.size)
-        self._run_kernel(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel], fq, *out)
+        self._run_kernel(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel], fq, *out, np.empty(sel.size, dtype=bool))
         for full, part in zip((accepted, late, mask, reason), out):
             full[sel] = part
 

@@ -152,4 +152,21 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
                        need / cycle, bps, tuple(notes))
 
 
-__all__ = ["ChannelPlan", "LinkPlanError", "Slot", "VesselTraffic", "batch_frame_bytes", "plan_channel"]
+def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = False, max_cycle_s: float = 4.0,
+                  min_rate_hz: float = 1.0) -> None:
+    """Price every batch length a plan of these settings may choose, ahead of the first plan.
+
+    :func:`batch_frame_bytes` packs a realistic run the first time it sees a length (1-2 ms
+    each, ~20 ms for all); a GCS does this at start-up rather than while a fleet it has just
+    found waits for its plan. A plan for a channel of 1 baud tries every combination and fits
+    none.
+    """
+    try:
+        plan_channel([VesselTraffic(1)], baud=1, rate_hz=rate_hz, cycle_s=cycle_s, signed=signed,
+                     max_cycle_s=max_cycle_s, min_rate_hz=min_rate_hz)
+    except LinkPlanError:
+        pass
+
+
+__all__ = ["ChannelPlan", "LinkPlanError", "Slot", "VesselTraffic", "batch_frame_bytes", "plan_channel",
+           "price_batches"]

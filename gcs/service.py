@@ -27,6 +27,7 @@ from typing import Any
 
 from .config import GcsConfig
 from .core import Alive, CommandError, CoreConfig, Drive, GcsCore, Notice, Publish, Send
+from .linkplan import price_batches
 from .mavlink_out import MavlinkOut
 from .tlog import TlogWriter
 from .transport import Link, UdpLink, is_datagram, open_link
@@ -299,6 +300,7 @@ class GcsService:
     async def run(self, stop: asyncio.Event) -> ServiceStats:
         self._loop = asyncio.get_running_loop()
         await self._open()
+        price_batches(self.core.config.rate_hz, self.core.config.cycle_s)
         # What exists now (modules, dialect tables, zenoh, the kernel) lives as long as the
         # service: out of the collector's sight, a full collection no longer walks it (it
         # took ~100 ms with a thousand vessels, a pause every sample then waited for).

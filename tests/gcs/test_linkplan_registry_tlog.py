@@ -9,7 +9,7 @@ import pytest
 from dialect.stream import Encoder
 from dialect._generated import oceano as mav
 from gcs.config import ConfigError, config_from_dict, load_config
-from gcs.linkplan import LinkPlanError, VesselTraffic, batch_frame_bytes, plan_channel
+from gcs.linkplan import LinkPlanError, VesselTraffic, batch_frame_bytes, plan_channel, price_batches
 from gcs.registry import DuplicateSysid, Registry, VesselLost
 from gcs.tlog import TlogError, TlogWriter, read_tlog
 from gcs.urls import LinkUrlError, parse_url
@@ -112,3 +112,16 @@ def test_config_errors_name_file_and_key(tmp_path: Path) -> None:
         config_from_dict({"mission": [{"sysid": 1, "file": "nope.toml"}]}, base=tmp_path)
     cfg = config_from_dict({"origin": {"lat_deg": 57.0, "lon_deg": 9.9}, "link": [{"url": "udpin:0.0.0.0:0"}]})
     assert cfg.origin.lat_deg == 57.0 and cfg.links[0].url == "udpin:0.0.0.0:0"
+
+
+def test_batches_priced_at_start_up_leave_no_packing_for_the_first_plans() -> None:
+    batch_frame_bytes.cache_clear()
+    price_batches(5.0, 1.0)
+    priced = batch_frame_bytes.cache_info().misses
+    assert priced >= 4  # 5, 10, 15, 20 samples at least
+    for n in (1, 3, 9, 40, 250):  # from one vessel to far more than the channel holds
+        try:
+            plan_channel([VesselTraffic(i + 1) for i in range(n)], rate_hz=5.0, cycle_s=1.0)
+        except LinkPlanError:
+            pass
+    assert batch_frame_bytes.cache_info().misses == priced
