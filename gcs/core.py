@@ -528,8 +528,7 @@ class GcsCore:
             actions.extend(self._registry_event(ev, now_s))
         actions += self._due_replans(now_s)
         if self.plans and now_s >= self._next_slot_check_s:
-            # Slots are released after tens of seconds of silence: a check a second is plenty, and
-            # with a thousand vessels one costs about a millisecond.
+            # Slots are released after tens of seconds of silence: a check a second is plenty.
             self._next_slot_check_s = now_s + SLOT_CHECK_PERIOD_S
             for network in [n for n in self.plans if self._slot_released(now_s, n)]:
                 actions.extend(self._replan(now_s, network))  # a vessel silent for long gives its slot back
