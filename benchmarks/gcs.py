@@ -48,7 +48,7 @@ def finish(*_):
     with open(sys.argv[2], "w") as out:
         for data, recv in got:
             p = json.loads(data)
-            out.write(f"{p['vessel']} {p['t_s']} {recv}\\n")
+            out.write(f"{p['vessel']} {p['t_s']} {recv} {p['wall_s']}\\n")
     sys.exit(0)
 signal.signal(signal.SIGTERM, finish)
 with zenoh.open(conf) as session:
@@ -152,13 +152,14 @@ def main() -> None:
         gcs.terminate()
         gcs.wait(10)
         sock.close()
-    latencies, sent_at, received = [], [], 0
+    latencies, in_gcs, sent_at, received = [], [], [], 0
     for line in out_file.read_text().splitlines():
-        vid, t_s, recv = line.split()
+        vid, t_s, recv, published = line.split()
         received += 1
         sent = sent_wall.get((int(vid), round(float(t_s) * 1000)))
         if sent is not None:  # the state of a batch's last sample
             latencies.append(float(recv) - sent)
+            in_gcs.append(float(published) - sent)
             sent_at.append(float(t_s) - EPOCH_S)
     out_file.unlink()
     lat = np.array(latencies) * 1000
@@ -170,6 +171,10 @@ def main() -> None:
     if lat.size:
         print(f"arrival -> Zenoh publication latency: p50 {np.percentile(lat, 50):.2f} ms, "
               f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})")
+        gcs_lat = np.array(in_gcs) * 1000  # to the put, by the GCS's wall_s stamp (same clock)
+        print(f"  of which in the GCS (send -> put): p50 {np.percentile(gcs_lat, 50):.2f} ms, "
+              f"p99 {np.percentile(gcs_lat, 99):.2f} ms, max {gcs_lat.max():.2f} ms; Zenoh and the "
+              f"subscriber the rest")
         print("per second of the run (s: p50 / p99 ms):  " + "  ".join(
             f"{k}: {np.percentile(lat[w], 50):.1f} / {np.percentile(lat[w], 99):.1f}"
             for k in range(int(np.ceil(sent_at.max())) + 1) if (w := (sent_at >= k) & (sent_at < k + 1)).any()))

@@ -239,7 +239,7 @@ class GcsService:
         if a.what == "state" and a.vid not in self._assigned:
             self._assign_configured(a.vid)  # once the vessel's position is known: plan from there
         if a.what == "state":
-            a.payload["wall_s"] = round(self.wall(), 3)
+            a.payload["wall_s"] = round(self.wall(), 6)  # when it was published (Unix s, to 1 µs)
         if a.what in ("state", "path") and self._states_out is not None:
             self._states_out.write(json.dumps(a.payload, separators=(",", ":")) + "\n")
         if self.bus is None:
