@@ -1,7 +1,7 @@
 """Compiled conversion of fused states into the numbers a state payload shows.
 
 The GCS publishes every fused sample (thousands a second). Rounded for display and with its
-geodetic position, a state is sixteen numbers; computed one ``round`` at a time they were
+geodetic position, a state is fourteen numbers; computed one ``round`` at a time they were
 most of a payload's cost, and as numpy expressions the per-call overhead of a dozen small
 array operations cost as much again. One compiled pass does all the states of a flush.
 """

@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
-from gcs.core import REPLAN_MIN_INTERVAL_S, CoreConfig, GcsCore, Notice, Send
+from gcs.bus import encode_payload
+from gcs.core import REPLAN_MIN_INTERVAL_S, CoreConfig, GcsCore, Notice, Send, Vessel
+from gcs.fusion import FusedState
+from planner import to_geodetic
 
 N = 100  # what a 115 200 baud radio holds at 1 Hz
 
@@ -90,3 +97,29 @@ def test_the_encoders_frame_bound_holds_for_every_message_and_is_exact_without_t
     assert len(enc.encode(full)) == enc.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN)
     short = mav.MAVLink_oceano_origin_message(0, 0, 570525000, 99270000, 0)
     assert len(enc.encode(short)) < enc.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN)
+
+
+def test_state_payload_numbers_are_the_fused_state_rounded_and_placed_and_nan_stays_nan() -> None:
+    core = GcsCore()
+    rng = np.random.default_rng(7)
+    vessels, states = [], []
+    for k in range(50):
+        v = Vessel(k + 1)
+        vals = rng.normal(0, 1, 12) * np.array([100, 800, 800, 2, 2, 0.5, 0.5, 3, 0.3, 1, 1, 0.1])
+        states.append(FusedState(v.vid, abs(vals[0]), *vals[1:], 0))
+        vessels.append(v)
+    for v, s, p in zip(vessels, states, core._state_payloads(vessels, states)):
+        assert p["vessel"] == v.vid and p["sysid"] == v.sysid and p["schema"] == "oceano.state/1"
+        # to the shown digit (numpy's rint: an exact half may go the other way than round's)
+        assert abs(p["x_m"] - s.x_m) <= 5.01e-4 and abs(p["y_m"] - s.y_m) <= 5.01e-4
+        assert abs(p["t_s"] - s.t_s) <= 5.01e-4 and abs(p["vy_mps"] - s.vy_mps) <= 5.01e-4
+        assert abs(p["speed_mps"] - math.hypot(s.vx_mps, s.vy_mps)) <= 5.01e-4
+        assert abs(p["sigma_pos_m"] - math.hypot(s.sigma_x_m, s.sigma_y_m)) <= 5.01e-4
+        assert abs(p["heading_rad"] - s.heading_rad) <= 5.01e-5
+        lat, lon = to_geodetic(s.x_m, s.y_m, core.config.origin)
+        assert abs(p["lat_deg"] - float(lat)) * 111_000 < 0.01 and abs(p["lon_deg"] - float(lon)) * 60_000 < 0.01
+    bad = states[0]._replace(y_m=math.nan, sigma_heading_rad=math.inf)
+    p = core._state_payloads(vessels[:1], [bad])[0]
+    assert math.isnan(p["y_m"]) and math.isnan(p["lat_deg"]) and p["sigma_heading_rad"] == math.inf
+    data, replaced = encode_payload("state", p)
+    assert replaced and b'"y_m":null' in data and b'"sigma_heading_rad":null' in data
