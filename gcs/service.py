@@ -126,7 +126,7 @@ class GcsService:
             self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command))
 
     def _open_standard(self, name: str, url: str, network: int) -> None:
-        from .standard import StandardLink, VesselIO
+        from .standard import StandardLink, VesselIO, transfer_timeout_s
 
         def vid(sysid: int) -> int:
             return vessel_id(network, sysid)
@@ -138,6 +138,7 @@ class GcsService:
                       clock=self.clock, origin=self.config.origin, rates_hz=self.core.standard_rates_hz,
                       # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
                       bytes_per_s=self.config.baud / 10 * self.time_scale,
+                      timeout_s=transfer_timeout_s(self.time_scale),
                       ops=self._standard_ops.setdefault(network, {}),
                       raw_fix=lambda sysid, t_s, x_m, y_m: self._on_raw_fix(vid(sysid), t_s, x_m, y_m))
         link = StandardLink(name, url, io)

@@ -28,6 +28,7 @@ Decisions where the issue left a choice:
 from __future__ import annotations
 
 import asyncio
+import ctypes
 import json
 import logging
 import math
@@ -389,6 +390,40 @@ def link_timeout_s(items: int, bytes_per_s: float = 960.0, base_s: float = 1.5, 
     return (base_s + items * (per_item_s + air)) * (1 + retries) / 2
 
 
+#: MAVSDK's own wait for each answer in a transfer or command (wall seconds).
+MAVSDK_DEFAULT_TIMEOUT_S = 0.5
+
+
+def transfer_timeout_s(time_scale: float = 1.0, base_s: float = 1.5) -> float:
+    """Wall seconds MAVSDK should wait for each answer of a mission transfer or command.
+
+    The MAVLink mission protocol's 1.5 s, in the link's time (``time_scale`` simulated
+    seconds per wall second), never below MAVSDK's own 0.5 s: a 9.6 kbps radio whose boat
+    answers in its slot of a 1 s cycle needs more than 0.5 s, a simulation at 10x the same.
+    """
+    if not time_scale > 0:
+        raise StandardError(f"time_scale={time_scale!r}: must be > 0")
+    return max(MAVSDK_DEFAULT_TIMEOUT_S, base_s / time_scale)
+
+
+def set_transfer_timeout(sdk, seconds: float) -> bool:
+    """Set MAVSDK's answer timeout (``Mavsdk::set_timeout_s``) on a ``mavsdk.asyncio.Mavsdk``.
+
+    The C library exports ``mavsdk_set_timeout_s(mavsdk_t, double)``; the Python binding
+    (4.x) does not wrap it, so it is called on the binding's own library and handle. Returns
+    False (MAVSDK keeps its default) when the binding does not have them.
+    """
+    core = getattr(sdk, "_mavsdk", sdk)
+    lib, handle = getattr(core, "_lib", None), getattr(core, "_handle", None)
+    setter = getattr(lib, "mavsdk_set_timeout_s", None)
+    if setter is None or not handle:
+        return False
+    setter.argtypes = [ctypes.c_void_p, ctypes.c_double]
+    setter.restype = None
+    setter(handle, float(seconds))
+    return True
+
+
 # ------------------------------------------------------------------------------ MAVSDK shell
 def mavsdk_url(url: str) -> str:
     """``udpin:HOST:PORT`` (pymavlink style) → ``udpin://HOST:PORT`` (MAVSDK); serial too."""
@@ -422,6 +457,7 @@ class VesselIO:
     rates_hz: tuple[tuple[str, float], ...]
     bytes_per_s: float = 960.0
     ops: dict[int, asyncio.Queue] = field(default_factory=dict)
+    timeout_s: float = 1.5  # MAVSDK's wait for each answer (wall s): transfer_timeout_s()
     raw_fix: Callable[[int, float, float, float], None] | None = None  # sysid, t_s, x_m, y_m (GPS_RAW_INT)
 
 
@@ -606,6 +642,9 @@ class StandardLink:
 
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         self._sdk = Mavsdk(config)
+        if not set_transfer_timeout(self._sdk, self.io.timeout_s):
+            log.warning("link %s: this MAVSDK binding cannot set its timeout; it waits %.1f s for each "
+                        "answer", self.name, MAVSDK_DEFAULT_TIMEOUT_S)
         try:
             await self._sdk.add_any_connection(mavsdk_url(self.url))
             log.info("link %s: MAVSDK on %s", self.name, mavsdk_url(self.url))
@@ -641,4 +680,5 @@ class StandardLink:
 
 
 __all__ = ["SampleBuilder", "StandardError", "StandardLink", "StandardMission", "StandardOp", "StandardTimeout",
-           "StandardVessel", "Upload", "VesselIO", "decimate", "link_timeout_s", "mavsdk_url", "mission_items"]
+           "StandardVessel", "Upload", "VesselIO", "decimate", "link_timeout_s", "mavsdk_url", "mission_items",
+           "set_transfer_timeout", "transfer_timeout_s"]
