@@ -397,9 +397,10 @@ MAVSDK_DEFAULT_TIMEOUT_S = 0.5
 def transfer_timeout_s(time_scale: float = 1.0, base_s: float = 1.5) -> float:
     """Wall seconds MAVSDK should wait for each answer of a mission transfer or command.
 
-    The MAVLink mission protocol's 1.5 s, in the link's time (``time_scale`` simulated
-    seconds per wall second), never below MAVSDK's own 0.5 s: a 9.6 kbps radio whose boat
-    answers in its slot of a 1 s cycle needs more than 0.5 s, a simulation at 10x the same.
+    The MAVLink mission protocol's 1.5 s, divided by ``time_scale`` (simulated seconds per
+    wall second: a sped-up link's airtime and slots pass that much faster), never below
+    MAVSDK's own 0.5 s. A real 9.6 kbps radio, whose boat answers in its slot of a 1 s cycle,
+    gets 1.5 s; the demo at 10x keeps MAVSDK's 0.5 s.
     """
     if not time_scale > 0:
         raise StandardError(f"time_scale={time_scale!r}: must be > 0")
