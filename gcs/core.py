@@ -159,6 +159,7 @@ class Vessel:
     reached: int = -1
     bad_decode: int = 0
     last_boot_ms: int = -1
+    signs: bool = False  # it signs its telemetry: its slot must hold the 13 signature bytes
 
     @property
     def sysid(self) -> int:
@@ -349,6 +350,9 @@ class GcsCore:
         v = self.vessels.get(vid)
         if v is None or v.kind != "oceano":
             return  # a standard vessel's frames on an oceano link: MAVSDK reads its own link
+        if f.signed and not v.signs:
+            v.signs = True
+            self._replan_due[v.network] = now_s  # its frames are longer than its slot was planned for
         try:
             if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
                 v.mode = msg.custom_mode
@@ -504,9 +508,12 @@ class GcsCore:
         plan_id = self._plan_ids[network] = self._plan_ids.get(network, 0) % 65535 + 1
         where = f" on network {network}" if network else ""
         try:
+            # One slot length for every vessel of the network: signed if any of them signs.
+            signed = any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
+                                                             for t in active if t.kind == "oceano"))
             plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
                                 cycle_s=self.config.cycle_s, uplink_reserve=self.config.uplink_reserve,
-                                plan_id=plan_id)
+                                signed=signed, plan_id=plan_id)
         except LinkPlanError as exc:
             return [Notice("error", f"{exc}{where}")]
         self.plans[network] = plan

@@ -301,7 +301,8 @@ class GcsService:
     async def run(self, stop: asyncio.Event) -> ServiceStats:
         self._loop = asyncio.get_running_loop()
         await self._open()
-        price_batches(self.core.config.rate_hz, self.core.config.cycle_s)
+        for signed in (False, True):
+            price_batches(self.core.config.rate_hz, self.core.config.cycle_s, signed=signed)
         # What exists now (modules, dialect tables, zenoh, the kernel) lives as long as the
         # service: out of the collector's sight, a full collection no longer walks it (it
         # took ~100 ms with a thousand vessels, a pause every sample then waited for).

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from dialect import messages as dm
 from dialect._generated import oceano as mav
@@ -123,3 +124,23 @@ def test_state_payload_numbers_are_the_fused_state_rounded_and_placed_and_nan_st
     assert math.isnan(p["y_m"]) and math.isnan(p["lat_deg"]) and p["sigma_heading_rad"] == math.inf
     data, replaced = encode_payload("state", p)
     assert replaced and b'"y_m":null' in data and b'"sigma_heading_rad":null' in data
+
+
+def test_a_vessel_that_signs_its_telemetry_gets_a_slot_that_holds_the_signatures() -> None:
+    batch = dm.SampleBatch(tuple(realistic_samples(5)))
+
+    def plan(sign: bool):
+        core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=5.0))
+        core.add_link("radio")
+        for sysid in (1, 2):
+            key = bytes(range(32)) if sign and sysid == 2 else None
+            enc = Encoder(sysid, 1, signing_key=key, clock=lambda: 1.7e9)
+            core.receive("radio", ("127.0.0.1", sysid), enc.encode(batch), 0.0)
+        core.tick(0.5)  # the cycle: a pending replan goes first
+        return core.plans[0]
+
+    plain, signed = plan(False), plan(True)
+    assert [s.sysid for s in signed.slots] == [1, 2] and signed.plan_id == plain.plan_id
+    # per cycle a batch, a heartbeat and a progress report, 13 signature bytes each (+5 % margin)
+    for s, p in zip(signed.slots, plain.slots):
+        assert s.len_s - p.len_s == pytest.approx(3 * 13 * 1.05 / 960, abs=1.5e-3)
