@@ -24,7 +24,7 @@ dropped and counted as late.
 Two backends compute the step. The numpy code in this module is the reference (and the
 fallback): about 250 array operations per step, whatever the batch size, so a small batch
 costs about as much as a thousand vessels. The compiled backend (:mod:`estimator._kernel`,
-numba) runs the same arithmetic as one loop over the batch; vessels without a prior and
+numba) runs the same arithmetic as one loop over the batch, first samples included; only
 drag-model steps beyond the series' range (scipy's expm) stay in numpy.
 """
 

@@ -405,20 +405,6 @@ def _json_default(obj: Any) -> Any:
 _ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False, default=_json_default)
 
 
-def _finite(obj: Any) -> Any:
-    """Copy of ``obj`` with NaN and ±inf replaced by None (JSON has no such numbers)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, Mapping):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    tolist = getattr(obj, "tolist", None)
-    if callable(tolist):
-        return _finite(tolist())
-    return obj
-
-
 def _nonfinite(obj: Any) -> bool:
     """Whether ``obj`` holds a NaN or ±inf anywhere (orjson would write them as null).
 
@@ -468,9 +454,9 @@ def encode_payload(kind: str, payload: Mapping[str, Any]) -> tuple[bytes, bool]:
         raise BusPayloadError(
             f"{kind} payload: schema={schema!r} is not an 'oceano.{kind}/<version>' schema"
         )
-    replaced = _nonfinite(payload)
     try:
-        return orjson.dumps(_finite(payload) if replaced else payload, option=_ORJSON_OPTIONS), replaced
+        # orjson writes NaN and ±inf as null itself (numpy's too): the scan only counts them
+        return orjson.dumps(payload, option=_ORJSON_OPTIONS), _nonfinite(payload)
     except TypeError as exc:  # orjson.JSONEncodeError: a value JSON cannot hold
         raise BusPayloadError(f"{kind} payload: {exc}") from exc
 

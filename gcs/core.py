@@ -280,7 +280,7 @@ class GcsCore:
         return actions
 
     def _replan_pending(self, now_s: float, network: int) -> list[Action]:
-        del self._replan_due[network]
+        self._replan_due.pop(network, None)
         self._last_replan_s[network] = now_s
         return self._replan(now_s, network)
 
@@ -538,7 +538,7 @@ class GcsCore:
             # Slots are released after tens of seconds of silence: a check a second is plenty.
             self._next_slot_check_s = now_s + SLOT_CHECK_PERIOD_S
             for network in [n for n in self.plans if self._slot_released(now_s, n)]:
-                actions.extend(self._replan(now_s, network))  # a vessel silent for long gives its slot back
+                actions.extend(self._replan_pending(now_s, network))  # a vessel silent for long gives its slot back
         for network, plan in self.plans.items():
             due = self._next_cycle_s.get(network)
             if due is not None and now_s >= due:
@@ -700,24 +700,23 @@ class GcsCore:
                              "last_ack_delay_s": v.path.last_ack_delay_s}
         return out
 
-    def _geodetic(self, x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """WGS-84 of local ENU points, linearised at the origin (the per-state hot path).
-
-        The degrees per metre come from the same pymap3d conversion the paths use, so states
-        and paths agree; with the two second-order terms below the error is under 1 mm at 1 km
-        from the origin and about 1 cm at 4 km (a full conversion costs 0.1 ms).
-        """
-        o = self.config.origin
-        # The tangent plane's east axis leaves the parallel towards the equator by x^2 tan(phi) / 2R.
-        north = y_m - x_m * x_m * math.tan(math.radians(o.lat_deg)) / (2 * 6_371_000.0)
-        lat = o.lat_deg + north * self._deg_per_m[1]
-        # A degree of longitude shrinks with the cosine of the latitude the point is at.
-        scale = math.cos(math.radians(o.lat_deg)) / np.cos(np.radians(lat))
-        return lat, o.lon_deg + x_m * self._deg_per_m[0] * scale
+    def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """WGS-84 (degrees, to 1e-8) of a local ENU point, as state payloads place it."""
+        state = np.zeros((1, 14))
+        state[0, 2:4] = x_m, y_m  # FusedState's x_m, y_m
+        lat, lon = display_rows(state, self._geo)[0, -2:].tolist()
+        return lat, lon
 
     @functools.cached_property
     def _geo(self) -> np.ndarray:
-        """The constants of :meth:`_geodetic` for :func:`gcs._display.display_rows`."""
+        """Constants of the linearised geodetic position of states (:func:`gcs._display.display_rows`).
+
+        The degrees per metre come from the same pymap3d conversion the paths use, so states
+        and paths agree; with the two second-order terms (the tangent plane's east axis leaving
+        the parallel by x² tan φ / 2R, a degree of longitude shrinking with the cosine of the
+        point's latitude) the error is under 1 mm at 1 km from the origin and about 1 cm at
+        4 km (a full conversion costs 0.1 ms).
+        """
         lat0 = math.radians(self.config.origin.lat_deg)
         return np.array([self.config.origin.lat_deg, self.config.origin.lon_deg, self._deg_per_m[1],
                          self._deg_per_m[0], math.tan(lat0) / (2 * 6_371_000.0), math.cos(lat0)])

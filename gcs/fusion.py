@@ -183,11 +183,5 @@ class Fusion:
         np.sqrt(np.maximum(var[:, _SIGMA_FIELDS], 0.0), out=out[:, 9:])
         return out.tolist()
 
-    def state(self, vid: int, masked: int = 0) -> FusedState:
-        if vid not in self._slot:
-            raise KeyError(vid)
-        x, var, t = self.filter.summary(np.array([self._slot[vid]]))
-        return FusedState(vid, *self._rows(t, x, var)[0], masked)
-
     def counts(self, vid: int) -> dict[str, int]:
         return self.filter.counts(self._slot[vid]) if vid in self._slot else {}

@@ -134,5 +134,3 @@ class Registry:
                 events.append(VesselLost(rec.vid, silent))
         return events
 
-    def active(self) -> list[VesselRecord]:
-        return [r for r in self.vessels.values() if not r.lost]

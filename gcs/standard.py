@@ -309,21 +309,24 @@ class StandardMission:
         return max(2, up.first_k - self.window.first_k + 1)
 
     def _take(self, up: Upload) -> None:
-        old, self.window = self.window, up
+        self._resync_below = 0 if self.window is None else self._seq_at(up)
+        self.window = up
         self.windows_acked += 1
-        self._resync_below = 0 if old is None else max(2, self.current_k - old.first_k + 1)
 
-    def _confirm(self, seq: int, below: int) -> None:
-        """Take the unconfirmed window if a report of ``seq`` can only be of it.
+    def _confirm(self, seq: int, reached: bool) -> None:
+        """Take the unconfirmed window if a report of ``seq`` can only be of it (``reached``:
+        a MISSION_ITEM_REACHED, whose item before the upload is one below the threshold).
 
         A MISSION_ACK lost on the way back fails the upload at the GCS (MAVSDK waits for it and
         gives up) while the boat flies the new window. Its reports then start again at item 1,
         below anything the old window could report: from the first of them the GCS reads
         progress in the window the boat really holds, and plans the next one from there.
         """
-        if self._unconfirmed is None or self.uploading is not None or not 1 <= seq < below:
+        if self._unconfirmed is None or self.uploading is not None:
             return
-        up, _ = self._unconfirmed
+        up, below = self._unconfirmed
+        if not 1 <= seq < below - reached:
+            return
         self._unconfirmed = None
         self._retry_at = -math.inf
         self.acks_inferred += 1
@@ -341,8 +344,7 @@ class StandardMission:
     # -- progress
     def on_current(self, seq: int, mission_state: int | None = None) -> bool:
         """MISSION_CURRENT: the boat heads to item ``seq`` of the window it holds; True on a change."""
-        if self._unconfirmed is not None:
-            self._confirm(seq, self._unconfirmed[1])
+        self._confirm(seq, reached=False)
         w = self.window
         if w is None or self.uploading is not None or not self._trusted(seq):
             return False  # the seq may be of the old or the new window
@@ -355,8 +357,7 @@ class StandardMission:
 
     def on_reached(self, seq: int) -> bool:
         """MISSION_ITEM_REACHED of item ``seq``; True on a change."""
-        if self._unconfirmed is not None:
-            self._confirm(seq, self._unconfirmed[1] - 1)  # the item reached before the upload is below it
+        self._confirm(seq, reached=True)
         w = self.window
         if w is None or self.uploading is not None or not 1 <= seq <= len(w) or not self._trusted(seq):
             return False
