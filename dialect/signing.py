@@ -14,7 +14,10 @@ key gives its signature and its timestamp is newer than the last one accepted on
 ``(link_id, sysid, compid)``; a stream seen for the first time may start at most
 ``replay_window_s`` behind the newest timestamp accepted so far (or behind the clock, when one
 is given). Unlike pymavlink, the stream's timestamp only advances once the signature checked
-out, so a forged frame with a future timestamp cannot lock the genuine sender out.
+out, so a forged frame with a future timestamp cannot lock the genuine sender out; and with a
+clock and ``max_lead_s``, a timestamp further ahead of the clock than that is refused (verdict
+``FUTURE``) even when its signature is good, so one frame from a key holder whose clock is a year
+ahead cannot lock everyone else out for a year either.
 :class:`dialect.stream.FrameParser` takes a verifier and reports what it rejects as
 ``BadKind.UNSIGNED``, ``BAD_SIGNATURE`` or ``REPLAY``.
 """
@@ -51,6 +54,7 @@ class Verdict(enum.Enum):
     UNSIGNED = "unsigned"  # rejected: no signature
     BAD_SIGNATURE = "bad_signature"  # rejected: no configured key gives this signature
     REPLAY = "replay"  # rejected: timestamp not newer than its stream's, or too old
+    FUTURE = "future"  # rejected: signed, but its timestamp leads the clock by more than allowed
 
     @property
     def accepted(self) -> bool:
@@ -185,10 +189,14 @@ class SignatureVerifier:
     clock : callable, optional
         Returns the Unix time (s); when given, "newest" is at least the clock's, so a
         verifier that just started still refuses frames recorded more than the window ago.
+    max_lead_s : float, optional
+        With ``clock``: how far a signed timestamp may lead the clock (s) before the frame is
+        refused as ``FUTURE``. None: no bound (pymavlink's behaviour).
     """
 
     def __init__(self, keys: KeySpec, *, accept_unsigned: bool = False, replay_window_s: float = 60.0,
-                 allow_unsigned_msgids: Iterable[int] = (), clock: Callable[[], float] | None = None) -> None:
+                 allow_unsigned_msgids: Iterable[int] = (), clock: Callable[[], float] | None = None,
+                 max_lead_s: float | None = None) -> None:
         if isinstance(keys, Mapping):
             self._keys = {k: _key_list(v) for k, v in keys.items()}
         else:
@@ -200,10 +208,24 @@ class SignatureVerifier:
         self.accept_unsigned = bool(accept_unsigned)
         self.window_ticks = int(replay_window_s * TICKS_PER_S)
         self.allow_unsigned_msgids = frozenset(allow_unsigned_msgids)
+        if max_lead_s is not None and not max_lead_s >= 0:
+            raise ValueError(f"max_lead_s = {max_lead_s!r}: must be >= 0")
         self.clock = clock
+        self.lead_ticks = None if max_lead_s is None or clock is None else int(max_lead_s * TICKS_PER_S)
         self.newest = 0  # newest timestamp accepted (ticks)
         self.streams: dict[tuple[int, int, int], int] = {}  # (link_id, sysid, compid) → last timestamp
         self.counts = {v.value: 0 for v in Verdict}
+
+    def forget(self, sysid: int | None = None) -> None:
+        """Forget the streams of ``sysid`` (None: all), so their next frame starts a new stream.
+
+        The documented way back in after a lock-out: a stream whose last timestamp went far
+        ahead (a sender whose clock jumped) is otherwise refused until real time catches up.
+        A new stream still has to be within the replay window of the clock.
+        """
+        for stream in [s for s in self.streams if sysid is None or s[1] == sysid]:
+            del self.streams[stream]
+        self.newest = max(self.streams.values(), default=0)
 
     def keys_for(self, sysid: int) -> tuple[bytes, ...]:
         """The keys that may sign frames from ``sysid``."""
@@ -224,15 +246,16 @@ class SignatureVerifier:
         sig, body = raw[-6:], raw[:-6]
         if not any(hmac.compare_digest(compute_signature(k, body), sig) for k in self.keys_for(sysid)):
             return Verdict.BAD_SIGNATURE
+        now = unix_to_ticks(self.clock()) if self.clock is not None else None
+        if self.lead_ticks is not None and timestamp > now + self.lead_ticks:
+            return Verdict.FUTURE
         stream = (link_id, sysid, compid)
         last = self.streams.get(stream)
         if last is not None:
             if timestamp <= last:
                 return Verdict.REPLAY
         else:
-            newest = self.newest
-            if self.clock is not None:
-                newest = max(newest, unix_to_ticks(self.clock()))
+            newest = self.newest if now is None else max(self.newest, now)
             if timestamp + self.window_ticks < newest:
                 return Verdict.REPLAY
         self.streams[stream] = timestamp

@@ -46,9 +46,10 @@ class BadKind(enum.Enum):
     UNSIGNED = "unsigned"  # no signature where one is required
     BAD_SIGNATURE = "bad_signature"  # signed, but with no key the verifier holds
     REPLAY = "replay"  # timestamp not newer than its stream's last, or too old
+    FUTURE = "future"  # signed, but its timestamp leads the verifier's clock by more than allowed
 
 #: Kinds of verifier rejections (the frame itself was intact).
-REJECTED_KINDS = frozenset({BadKind.UNSIGNED, BadKind.BAD_SIGNATURE, BadKind.REPLAY})
+REJECTED_KINDS = frozenset({BadKind.UNSIGNED, BadKind.BAD_SIGNATURE, BadKind.REPLAY, BadKind.FUTURE})
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,6 +105,7 @@ class ParserStats:
     unsigned: int = 0
     bad_signature: int = 0
     replay: int = 0
+    future: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -115,7 +117,7 @@ class ParserStats:
     @property
     def rejected(self) -> int:
         """Intact frames a verifier refused (not counted in :attr:`bad_frames`)."""
-        return self.unsigned + self.bad_signature + self.replay
+        return self.unsigned + self.bad_signature + self.replay + self.future
 
 
 @dataclass

@@ -139,7 +139,8 @@ def test_verifier_verdicts() -> None:
     tampered = bytearray(good.encode(_arm()))
     tampered[-7] ^= 0x01  # the timestamp is signed: a replay with a new timestamp fails
     assert judge(bytes(tampered)) is Verdict.BAD_SIGNATURE
-    assert v.counts == {"signed": 2, "unsigned_accepted": 0, "unsigned": 1, "bad_signature": 2, "replay": 1}
+    assert v.counts == {"signed": 2, "unsigned_accepted": 0, "unsigned": 1, "bad_signature": 2, "replay": 1,
+                        "future": 0}
     assert SignatureVerifier(KEY, accept_unsigned=True).check(plain.encode(_arm()), 255, 190, 76, False) \
         is Verdict.UNSIGNED_ACCEPTED
 
@@ -237,3 +238,24 @@ def test_parser_with_verifier_never_raises_and_accounts_every_byte(plan, noise, 
     s = parser.stats
     assert s.bytes_in == len(data) == s.bytes_good + s.bytes_discarded + parser.pending
     assert s.frames >= 1
+
+
+def test_verifier_refuses_a_good_signature_from_the_future_and_forgets_a_locked_stream():
+    """A key holder a year ahead of the clock is refused (FUTURE) and never advances the stream;
+    a stream that did run ahead (no bound) is let back in by ``forget``."""
+    now = [1_800_000_000.0]
+    bounded = SignatureVerifier(KEY, clock=lambda: now[0], max_lead_s=5.0)
+    ahead = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0] + 365 * 86400)
+    genuine = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0])
+    judge = lambda v, raw: v.check(raw, raw[5], raw[6], 76, True)  # noqa: E731
+    assert judge(bounded, ahead.encode(_arm())) is Verdict.FUTURE
+    assert judge(bounded, genuine.encode(_arm())) is Verdict.SIGNED
+    assert bounded.counts["future"] == 1
+    slight = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0] + 4.0)
+    assert judge(bounded, slight.encode(_arm())) is Verdict.SIGNED  # inside the documented lead
+
+    unbounded = SignatureVerifier(KEY, clock=lambda: now[0])
+    assert judge(unbounded, ahead.encode(_arm())) is Verdict.SIGNED
+    assert judge(unbounded, genuine.encode(_arm())) is Verdict.REPLAY  # locked out
+    unbounded.forget(1)
+    assert judge(unbounded, genuine.encode(_arm())) is Verdict.SIGNED  # back in
