@@ -76,6 +76,9 @@ class LinkConfig:
     url: str
     kind: str = "oceano"
     network: int = 0
+    #: Take unsigned telemetry on this link although the GCS holds keys (stock boats without
+    #: signing): an explicit, per-link choice. Signed frames are still checked.
+    accept_unsigned: bool = False
 
     @classmethod
     def from_arg(cls, text: str, kind: str = "oceano") -> "LinkConfig":
@@ -114,6 +117,28 @@ class ZenohConfig:
 
 
 @dataclass(frozen=True)
+class AdmissionConfig:
+    """Who gets a slot, and for how long a silent vessel is kept (seconds).
+
+    ``roster`` empty: every vessel heard gets one, but only authenticated ones when the GCS holds
+    a key. A vessel silent for ``retention_s`` leaves the plan, the bus and the state DB.
+    ``max_lead_s``: how far a signed telemetry timestamp may lead the GCS's clock.
+    """
+
+    roster: tuple[int, ...] = ()  # vessel ids (gcs.vessel_id)
+    retention_s: float = 600.0
+    max_lead_s: float = 10.0
+
+
+@dataclass(frozen=True)
+class CommandLimits:
+    """What an operator's ``assign`` may ask for: longer paths are refused before planning."""
+
+    max_path_m: float = 50_000.0
+    max_points: int = 50_000
+
+
+@dataclass(frozen=True)
 class GcsConfig:
     fleet: str = "default"
     origin: GeoOrigin = GeoOrigin(57.0525, 9.9270, 0.0)
@@ -132,6 +157,14 @@ class GcsConfig:
     states_out: str | None = None  # JSON lines of every published state (for replay checks)
     state_db: str | None = None  # SQLite file of what must survive a restart (gcs.store)
     signing_key: str | None = None  # key file (oceano keys create): the GCS signs every uplink frame
+    #: A folder of per-boat keys, ``<vessel id>.key`` (the boats' layout): each boat's telemetry
+    #: is verified with, and its uplink signed with, its own key (the fleet key for the others).
+    signing_key_dir: str | None = None
+    #: With a state DB: start with an empty one when the file is empty, missing or not ours
+    #: (without it such a file is an error).
+    fresh_state: bool = False
+    admission: AdmissionConfig = AdmissionConfig()
+    limits: CommandLimits = CommandLimits()
     source: str = "<defaults>"
 
 

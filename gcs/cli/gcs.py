@@ -29,6 +29,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--states-out", metavar="FILE", help="append every published state as a JSON line")
     parser.add_argument("--signing-key", metavar="FILE",
                         help="sign every uplink frame with this MAVLink 2 key (oceano keys create FILE)")
+    parser.add_argument("--signing-key-dir", metavar="DIR",
+                        help="per-boat keys DIR/<vessel id>.key (the boats' layout): each boat's telemetry is "
+                             "verified with, and its uplink signed with, its own key")
+    parser.add_argument("--accept-unsigned", action="store_true",
+                        help="with a key: still take unsigned telemetry on every --link (stock boats without "
+                             "signing); per link: URL?accept_unsigned=1")
+    parser.add_argument("--roster", metavar="IDS",
+                        help="the fleet's vessel ids, comma separated (e.g. 1,2,3,1001): only they get a slot")
     parser.add_argument("--zenoh-users", metavar="FILE",
                         help="user:password lines: every Zenoh session must log in; consoles read, only "
                              "operators command")
@@ -36,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="an account of --zenoh-users that may send commands (default: operator)")
     parser.add_argument("--state-db", metavar="FILE",
                         help="SQLite file of missions and uplink progress: a restart resumes from it")
+    parser.add_argument("--fresh-state", action="store_true",
+                        help="with --state-db: start empty when the file is empty or not an oceano state DB "
+                             "(otherwise that is an error)")
     parser.add_argument("--mission", action="append", default=[], metavar="VESSEL:FILE",
                         help="assign a mission file to a vessel (its id: the system id on network 0) when it "
                              "appears, and start it")
@@ -92,6 +103,20 @@ def build_config(args: argparse.Namespace):
         except (SigningKeyError, OSError) as exc:
             raise ConfigError(f"--signing-key {args.signing_key}: {exc}") from exc
         cfg = replace(cfg, signing_key=args.signing_key)
+    if args.signing_key_dir:
+        if not Path(args.signing_key_dir).is_dir():
+            raise ConfigError(f"--signing-key-dir {args.signing_key_dir}: not a directory")
+        cfg = replace(cfg, signing_key_dir=args.signing_key_dir)
+    if args.accept_unsigned:
+        cfg = replace(cfg, links=tuple(replace(lc, accept_unsigned=True) for lc in cfg.links))
+    if args.roster:
+        try:
+            roster = tuple(check_vessel(int(t)) for t in args.roster.split(",") if t.strip())
+        except (ValueError, VesselIdError) as exc:
+            raise ConfigError(f"--roster {args.roster!r}: expected vessel ids like 1,2,1001 ({exc})") from None
+        cfg = replace(cfg, admission=replace(cfg.admission, roster=roster))
+    if args.fresh_state:
+        cfg = replace(cfg, fresh_state=True)
     for name in ("mavlink_out", "tlog", "states_out", "state_db"):
         if getattr(args, name):
             cfg = replace(cfg, **{name: getattr(args, name)})
