@@ -7,6 +7,14 @@ flags, garbage between frames, a frame cut short). After a failed candidate fram
 the search one byte after that frame's start marker, so a good frame hidden behind garbage,
 or behind a false start marker with a long length byte, is still found.
 
+That search is bounded per datagram: a datagram of 64 KiB can hold tens of thousands of false
+start markers, each one a candidate to reject, or thousands of real frames, each one a decode.
+In datagram mode, after ``max_rejects`` failed candidates or ``max_frames`` frames in one
+datagram, the rest of it is dropped as one :attr:`BadKind.FLOOD` event, so any datagram costs a
+bounded time (about a millisecond) however it was made. No link sends that much: a datagram
+holds one frame, or a few dozen from a router that packs them, and UDP's checksum leaves bit
+errors to the radio side.
+
 Byte accounting is exact: ``stats.bytes_in == stats.bytes_good + stats.bytes_discarded +
 parser.pending``. :class:`Encoder` packs messages for one source system with its own sequence
 numbers (and, when given a key, MAVLink 2 signatures).
@@ -16,6 +24,7 @@ from __future__ import annotations
 
 import enum
 import struct
+import sys
 from dataclasses import dataclass, field, fields
 
 from ._generated import oceano as mav
@@ -31,6 +40,7 @@ MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mav.mavlink_map.items()}
 _MAX_LEN = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
+_UNBOUNDED = sys.maxsize  # a serial stream is bounded by its baud rate, not per read
 
 
 class BadKind(enum.Enum):
@@ -47,6 +57,10 @@ class BadKind(enum.Enum):
     BAD_SIGNATURE = "bad_signature"  # signed, but with no key the verifier holds
     REPLAY = "replay"  # timestamp not newer than its stream's last, or too old
     FUTURE = "future"  # signed, but its timestamp leads the verifier's clock by more than allowed
+    # The rest of a datagram after too many failed candidates or frames in it (not searched).
+    FLOOD = "flood"
+
+_STAT = {kind: kind.value for kind in BadKind}  # the ParserStats counter of each kind (no enum lookups per event)
 
 #: Kinds of verifier rejections (the frame itself was intact).
 REJECTED_KINDS = frozenset({BadKind.UNSIGNED, BadKind.BAD_SIGNATURE, BadKind.REPLAY, BadKind.FUTURE})
@@ -106,13 +120,14 @@ class ParserStats:
     bad_signature: int = 0
     replay: int = 0
     future: int = 0
+    flood: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @property
     def bad_frames(self) -> int:
-        return self.crc + self.unknown_id + self.bad_flags + self.truncated + self.decode
+        return self.crc + self.unknown_id + self.bad_flags + self.truncated + self.decode + self.flood
 
     @property
     def rejected(self) -> int:
@@ -134,14 +149,23 @@ class FrameParser:
         When given, every intact frame is judged by it: accepted ones come out as
         :class:`Frame` (``authenticated`` when signed), rejected ones as a :class:`BadFrame`
         of kind ``UNSIGNED``, ``BAD_SIGNATURE`` or ``REPLAY`` covering the whole frame.
+    max_rejects, max_frames : int
+        Datagram mode only: after this many failed candidates (CRC, id, flags, length,
+        truncated), or this many frames (verified or refused by the verifier), in one datagram,
+        the rest of it is dropped as one ``FLOOD`` event. The defaults cost about 0.1 ms and
+        3 ms of parsing; no genuine datagram comes near either.
     """
 
     datagram: bool = False
     verifier: object = None
+    max_rejects: int = 64
+    max_frames: int = 256
     stats: ParserStats = field(default_factory=ParserStats)
     _buf: bytearray = field(default_factory=bytearray, repr=False)
     _offset: int = 0  # stream offset of _buf[0]
     _mav: mav.MAVLink = field(default_factory=lambda: mav.MAVLink(None), repr=False)
+    _rejects_left: int = field(default=_UNBOUNDED, repr=False)  # of the datagram being parsed
+    _frames_left: int = field(default=_UNBOUNDED, repr=False)
 
     @property
     def pending(self) -> int:
@@ -152,9 +176,12 @@ class FrameParser:
         """Add received bytes; return the events they complete, in stream order."""
         self.stats.bytes_in += len(data)
         self._buf += data
+        if not self.datagram:
+            return self._scan()
+        self._rejects_left, self._frames_left = self.max_rejects, self.max_frames
         events = self._scan()
-        if self.datagram:
-            events.extend(self.flush())
+        events.extend(self.flush())
+        self._rejects_left = self._frames_left = _UNBOUNDED
         return events
 
     def flush(self) -> list[Event]:
@@ -166,9 +193,7 @@ class FrameParser:
         events: list[Event] = []
         while self._buf:
             n = len(self._buf)
-            events.append(BadFrame(BadKind.TRUNCATED, 1, self._offset, f"input ended {n} bytes into a frame"))
-            self.stats.truncated += 1
-            self._discard(1)
+            self._reject(BadKind.TRUNCATED, f"input ended {n} bytes into a frame", events)
             events.extend(self._scan())
         return events
 
@@ -179,8 +204,18 @@ class FrameParser:
 
     def _reject(self, kind: BadKind, detail: str, events: list[Event]) -> None:
         events.append(BadFrame(kind, 1, self._offset, detail))
-        setattr(self.stats, kind.value, getattr(self.stats, kind.value) + 1)
+        name = _STAT[kind]
+        setattr(self.stats, name, getattr(self.stats, name) + 1)
         self._discard(1)
+        self._rejects_left -= 1
+        if self._rejects_left <= 0 and self._buf:
+            self._flood(f"{self.max_rejects} failed candidates in one datagram", events)
+
+    def _flood(self, detail: str, events: list[Event]) -> None:
+        """Drop the rest of the datagram unsearched, as one event."""
+        events.append(BadFrame(BadKind.FLOOD, len(self._buf), self._offset, detail))
+        self.stats.flood += 1
+        self._discard(len(self._buf))
 
     def _scan(self) -> list[Event]:
         events: list[Event] = []
@@ -241,6 +276,7 @@ class FrameParser:
                                            sysid, msgid))
                     setattr(self.stats, kind.value, getattr(self.stats, kind.value) + 1)
                     self._discard(total)
+                    self._count_frame(events)
                     continue
                 authenticated = signed
             events.append(Frame(msg, raw, sysid, compid, seq, msgid, signed, authenticated))
@@ -248,7 +284,13 @@ class FrameParser:
             self.stats.bytes_good += total
             del buf[:total]
             self._offset += total
+            self._count_frame(events)
         return events
+
+    def _count_frame(self, events: list[Event]) -> None:
+        self._frames_left -= 1
+        if self._frames_left <= 0 and self._buf:
+            self._flood(f"{self.max_frames} frames in one datagram", events)
 
 
 class Encoder:
@@ -300,8 +342,12 @@ class Encoder:
         the payload, so the frame may be shorter): a budget check that costs no encoding."""
         return HEADER_V2 + _MAX_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
 
-    def encode(self, message) -> bytes:
-        """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``)."""
+    def encode(self, message, key: bytes | None = None) -> bytes:
+        """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``).
+
+        ``key``: sign this frame with another 32-byte key than the encoder's (a boat's own key);
+        the signing timestamp stays one increasing sequence for every key.
+        """
         msg = message.to_mavlink() if hasattr(message, "to_mavlink") else message
         if self.signing_key is not None:
             from .signing import unix_to_ticks
@@ -310,6 +356,7 @@ class Encoder:
             # clock first keeps it near real time across restarts.
             sig = self._mav.signing
             sig.timestamp = max(sig.timestamp, unix_to_ticks(self._clock()))
+            sig.secret_key = self.signing_key if key is None else bytes(key)
         frame = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) % 256
         self.frames += 1

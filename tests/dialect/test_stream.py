@@ -136,3 +136,92 @@ def test_random_bytes_never_raise_and_are_accounted(data: bytes) -> None:
     p.feed(data)
     p.flush()
     assert p.pending == 0 and _accounted(p)
+
+
+# ---------------------------------------------------------------- bounded work per datagram
+_MAX_DATAGRAM = 65_507  # the largest UDP payload over IPv4
+
+
+def _flood_shapes() -> dict[str, bytes]:
+    """The datagrams that cost most per byte: every byte or every tenth a candidate frame."""
+    rng = random.Random(5)
+    sample = bytes([0xFD, 255 - 0x40, 0, 0, 0, 1, 1, 0xF0, 0xD2, 0x00])  # a header that passes the cheap checks
+    return {
+        "random": bytes(rng.randrange(256) for _ in range(_MAX_DATAGRAM)),
+        "all_fd": b"\xFD" * _MAX_DATAGRAM,
+        "fd_header": (sample * (_MAX_DATAGRAM // len(sample) + 1))[:_MAX_DATAGRAM],
+        "valid": b"".join(_frames(3000))[:_MAX_DATAGRAM],
+    }
+
+
+def test_a_datagram_of_any_shape_is_dropped_after_a_bounded_number_of_events() -> None:
+    for name, data in _flood_shapes().items():
+        p = FrameParser(datagram=True)
+        events = p.feed(data)
+        floods = [e for e in events if isinstance(e, BadFrame) and e.kind is BadKind.FLOOD]
+        # At most max_rejects candidates (plus the garbage runs between them) or max_frames frames.
+        assert len(events) <= 2 * p.max_rejects + 2 or p.stats.frames == p.max_frames, name
+        assert len(floods) == p.stats.flood == 1, name
+        assert floods[0].offset + floods[0].nbytes == len(data), name  # the whole rest of it
+        assert p.pending == 0 and _accounted(p), name
+        assert p.stats.bad_frames >= 1, name
+    # The next datagram starts with a fresh budget.
+    f = _frames(1)[0]
+    assert _good(p.feed(f)) == [f]
+
+
+def test_a_frame_flood_stops_at_max_frames_and_keeps_the_first_ones() -> None:
+    frames = _frames(20)
+    p = FrameParser(datagram=True, max_frames=8)
+    events = p.feed(b"".join(frames))
+    assert _good(events) == frames[:8]
+    assert events[-1].kind is BadKind.FLOOD and events[-1].nbytes == sum(map(len, frames[8:]))
+    assert _accounted(p)
+
+
+def test_a_good_frame_first_does_not_disarm_the_bound() -> None:
+    frame = _frames(1)[0]
+    p = FrameParser(datagram=True, max_rejects=16)
+    events = p.feed(frame + b"\xFD" * 10_000 + frame)
+    assert _good(events) == [frame]  # the frame behind the flood is dropped with it
+    assert p.stats.bad_flags == 16 and p.stats.flood == 1 and _accounted(p)
+
+
+def test_genuine_datagrams_with_bit_errors_stay_under_the_bound() -> None:
+    frames = _frames(60, seed=2)
+    stream = bytearray(b"".join(frames))
+    rng = random.Random(3)
+    for _ in range(12):  # a dozen bit errors in one 3 KB datagram: far worse than any real link
+        stream[rng.randrange(len(stream))] ^= 1 << rng.randrange(8)
+    p = FrameParser(datagram=True)
+    events = p.feed(bytes(stream))
+    assert p.stats.flood == 0 and len(_good(events)) >= 60 - 12 and _accounted(p)
+
+
+def test_stream_mode_is_not_bounded() -> None:
+    p = FrameParser(max_rejects=4)
+    frame = _frames(1)[0]
+    events = p.feed(b"\xFD" * 100 + frame) + p.flush()
+    assert _good(events) == [frame] and p.stats.flood == 0 and _accounted(p)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.one_of(st.binary(max_size=60), st.sampled_from(_frames(8)),
+                          st.just(b"\xFD" * 20), st.just(b"\xFE" * 20)), max_size=30),
+       st.integers(1, 12), st.integers(1, 6))
+def test_bounded_datagrams_account_for_every_byte(parts: list[bytes], max_rejects: int, max_frames: int) -> None:
+    p = FrameParser(datagram=True, max_rejects=max_rejects, max_frames=max_frames)
+    data = b"".join(parts)
+    events = p.feed(data)
+    assert p.pending == 0 and _accounted(p)
+    # Every byte of the datagram is in exactly one event, in order.
+    spans = [(e.offset, e.nbytes) if isinstance(e, BadFrame) else None for e in events]
+    pos = 0
+    for e, span in zip(events, spans):
+        n = len(e.raw) if isinstance(e, Frame) else span[1]
+        if span is not None:
+            assert span[0] == pos
+        pos += n
+    assert pos == len(data)
+    assert sum(isinstance(e, Frame) for e in events) <= max_frames
+    assert p.stats.flood <= 1
