@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import socket
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -28,12 +29,17 @@ class UdpLink:
     """``udpin`` (bound, answers its peers) or ``udpout`` (sends to one peer) UDP link.
 
     A non-blocking socket read through the loop's reader callback: each time the socket is
-    readable every queued datagram is handed on (up to :attr:`BURST`), not one per loop
-    iteration as asyncio's datagram transport does, so a burst of datagrams reaches the
-    core together and is fused in one pass.
+    readable every queued datagram is handed on, not one per loop iteration as asyncio's
+    datagram transport does, so a burst of datagrams reaches the core together and is fused in
+    one pass. A wake-up ends when the socket is empty or after :attr:`BUDGET_S` of reading and
+    handling, whichever is first: bounded by time, not by count, so a flood of costly
+    datagrams cannot hold the loop (its timers, the fusion, the beacons) for longer than that.
+    The kernel's queue is first in, first out, so a flooding sender cannot be sorted out before
+    it is read; what keeps the genuine datagrams flowing is that every datagram, however it
+    was made, costs the parser a bounded time (see :class:`dialect.stream.FrameParser`).
     """
 
-    BURST = 256  # datagrams per wake-up at most, so timers still run under a flood
+    BUDGET_S = 0.005  # of reading per wake-up, then the loop runs its timers and comes back
     RCVBUF = 1 << 22  # bytes: a second of a thousand boats' telemetry waits in the kernel
 
     def __init__(self, url: LinkUrl, on_data: OnData) -> None:
@@ -45,6 +51,7 @@ class UdpLink:
         self.rx_bytes = 0
         self.tx_bytes = 0
         self.errors = 0
+        self.yields = 0  # wake-ups that ended on the time budget with datagrams maybe still queued
 
     async def open(self) -> UdpLink:
         self._loop = asyncio.get_running_loop()
@@ -71,20 +78,22 @@ class UdpLink:
 
     def _readable(self) -> None:
         sock = self._sock
-        for _ in range(self.BURST):
-            if sock is None:
-                return  # closed by a callback
+        deadline = time.perf_counter() + self.BUDGET_S
+        while sock is not None:  # None: closed by a callback
             try:
                 data, addr = sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 return
             except OSError:  # ICMP port unreachable on a connected socket, and the like
                 self.errors += 1
-                continue
-            self.last_peer = addr
-            self.rx_bytes += len(data)
-            self._on_data(data, addr)
-            sock = self._sock
+            else:
+                self.last_peer = addr
+                self.rx_bytes += len(data)
+                self._on_data(data, addr)
+                sock = self._sock
+            if time.perf_counter() >= deadline:
+                self.yields += 1  # the loop calls again at once if more is queued
+                return
 
     @property
     def local_address(self) -> tuple[str, int]:
