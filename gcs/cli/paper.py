@@ -145,7 +145,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="figure", metavar="FIGURE")
     sub.required = True
     for name, (help_, add, run_) in FIGURES.items():
-        p = sub.add_parser(name, help=help_, description=help_)
+        # argparse %-formats help strings (for %(default)s), so a literal "5 %" must be doubled.
+        p = sub.add_parser(name, help=help_.replace("%", "%%"), description=help_)
         add(p)
         p.set_defaults(_figure_run=run_)
 
