@@ -39,6 +39,7 @@ import inspect
 import json
 import math
 import os
+import re
 import threading
 import time
 from collections.abc import Awaitable, Callable, Mapping
@@ -46,6 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import orjson
 import zenoh
 
@@ -62,6 +64,22 @@ SCHEMAS: Mapping[str, str] = {
 ALIVE = "alive"
 KEY_ROOT = "oceano"
 MODES = ("router", "peer", "client")
+#: The messages zenoh's access control knows (zenoh 1.x ``access_control/rules/messages``).
+ACL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
+                "liveliness_token", "declare_liveliness_subscriber", "liveliness_query")
+#: The GCS's own Zenoh account, when the configuration names none.
+GCS_USER = "oceano-gcs"
+#: The largest command payload the GCS reads (bytes); a bigger one is refused unread.
+MAX_COMMAND_BYTES = 64 * 1024
+#: The deepest nesting of arrays and objects a command payload may have. Python's json
+#: recurses per level (100 000 levels raise RecursionError deep in a zenoh thread), and
+#: no command needs more than a few.
+MAX_COMMAND_DEPTH = 32
+#: Zenoh link protocols, and those whose address is HOST:PORT.
+ENDPOINT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe",
+                      "serial", "vsock")
+_HOST_PORT_PROTOCOLS = {"tcp", "udp", "tls", "quic", "ws"}
+ENDPOINT_FORM = "a Zenoh endpoint is PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447"
 _FORBIDDEN_IN_CHUNK = set("/*$?#")
 
 CommandHandler = Callable[[dict], Mapping[str, Any]]
@@ -100,6 +118,10 @@ class CommandTimeout(BusError, TimeoutError):
 
 class CommandPayloadError(BusError, ValueError):
     """An operator command is not a JSON object with a non-empty string ``verb``."""
+
+
+class CommandRefused(CommandPayloadError):
+    """An operator command over a bound (:data:`MAX_COMMAND_BYTES`, :data:`MAX_COMMAND_DEPTH`), refused unparsed."""
 
 
 class CommandReplyError(BusError, ValueError):
@@ -201,6 +223,70 @@ def parse_cfg_override(text: str) -> tuple[str, str]:
     return key, value
 
 
+def check_endpoint(endpoint: str, what: str = "endpoint") -> str:
+    """Return ``endpoint`` if it has the form of a Zenoh endpoint, else raise :class:`BusConfigError`.
+
+    ``PROTOCOL/ADDRESS[?METADATA][#CONFIG]``; for tcp, udp, tls, quic and ws the address is
+    ``HOST:PORT`` (an IPv6 host in brackets). ``what`` names the setting in the message
+    (``connect``, ``--connect``...). Zenoh would say the same at ``insert_json5`` or only
+    at ``open`` (an endpoint without a port is "Unable to connect").
+    """
+    protocol, sep, rest = str(endpoint).partition("/")
+    address = rest.split("?", 1)[0].split("#", 1)[0]
+    why = None
+    if not sep or not protocol:
+        why = "no protocol"
+    elif not address:
+        why = "no address"
+    elif protocol not in ENDPOINT_PROTOCOLS:
+        why = f"unknown protocol {protocol!r} (one of {', '.join(ENDPOINT_PROTOCOLS)})"
+    elif protocol in _HOST_PORT_PROTOCOLS:
+        host, colon, port = address.rpartition(":")
+        bracketed = host.startswith("[") and host.endswith("]") and len(host) > 2
+        if not colon:
+            why = "no port"
+        elif not host:
+            why = "no host"
+        elif not (port.isdigit() and int(port) <= 65535):
+            why = f"port {port!r} is not 0..65535"
+        elif ":" in host and not bracketed or "[" in host and not bracketed:
+            why = f"host {host!r}: an IPv6 address goes in brackets, e.g. tcp/[::1]:7447"
+    if why is not None:
+        raise BusConfigError(f"{what} {endpoint!r}: {why}; {ENDPOINT_FORM}")
+    return endpoint
+
+
+_RUST_LOCATION = re.compile(r"\s*\bat\s+\S+?\.rs:\d+(?::\d+)?\.?")
+_JSON5_MESSAGE = re.compile(
+    r'Json5Err\(Message \{ msg: "((?:[^"\\]|\\.)*)"(?:, location: (?:None|Some\(Location \{[^{}]*\}\)))? \}\)')
+_RUST_STR = re.compile(r'\bStr\("((?:[^"\\]|\\.)*)"\)')
+_SINGLE = re.compile(r"\bSingle\(([^()]*)\)")
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """What a zenoh error says, for people: one line, without Rust source paths or Debug wrappers.
+
+    ``ZError('Json5Err(Message { msg: " --> 1:1 ... = expected array..."... }) at
+    /root/.cargo/.../config.rs:86.')`` becomes ``expected array, boolean, null, number,
+    object, or string``.
+    """
+    text = str(exc)
+    text = _RUST_LOCATION.sub("", text)
+
+    def json5(match: re.Match) -> str:
+        msg = match.group(1).encode().decode("unicode_escape", errors="replace")
+        # pest's parse errors draw the input; their last "= ..." line says what was wrong
+        lines = [line.strip() for line in msg.splitlines() if line.strip()]
+        said = [line[1:].strip() for line in lines if line.startswith("=")]
+        return said[-1] if said else " ".join(lines)
+
+    text = _JSON5_MESSAGE.sub(json5, text)
+    text = _RUST_STR.sub(lambda m: m.group(1), text)
+    text = _SINGLE.sub(lambda m: m.group(1), text)
+    text = " ".join(text.split())
+    return text.rstrip(" !.") or type(exc).__name__
+
+
 @dataclass(frozen=True)
 class BusConfig:
     """How the GCS (or a console) joins Zenoh.
@@ -233,6 +319,18 @@ class BusConfig:
         A zenoh JSON5 config file, loaded first.
     overrides : tuple of (str, str)
         ``(key, json5_value)`` pairs inserted last (see :func:`parse_cfg_override`).
+    credentials : (str, str) or None
+        ``(user, password)`` this session logs in with.
+    users_file : str or None
+        ``user:password`` lines: with it this router makes every session log in and gives
+        each account its role (:meth:`access_control`).
+    operators : tuple of str
+        Accounts of ``users_file`` that may send commands.
+    gcs_users : tuple of str
+        Accounts with the GCS's role (put vessel data, serve queryables, declare tokens):
+        the GCS's own account when it connects to a ``zenohd`` mesh, and the other routers
+        of the mesh. The first is the name an embedded router without ``credentials`` logs
+        in to other routers with.
     """
 
     fleet: str = "default"
@@ -247,6 +345,7 @@ class BusConfig:
     credentials: tuple[str, str] | None = None
     users_file: str | None = None
     operators: tuple[str, ...] = ("operator",)
+    gcs_users: tuple[str, ...] = (GCS_USER,)
 
     def __post_init__(self) -> None:
         try:
@@ -262,6 +361,8 @@ class BusConfig:
                     f"{name}={value!r}: must be a tuple of endpoint strings like "
                     "'tcp/127.0.0.1:7447'"
                 )
+            for endpoint in value:
+                check_endpoint(endpoint, name)
             object.__setattr__(self, name, tuple(value))
         if self.mode == "client" and not self.connect:
             raise BusConfigError("connect=(): a client needs at least one endpoint to connect to")
@@ -275,7 +376,18 @@ class BusConfig:
             )
         if self.credentials is not None and (len(self.credentials) != 2 or not all(self.credentials)):
             raise BusConfigError("credentials: must be (user, password), both non-empty")
+        for name in ("operators", "gcs_users"):
+            value = getattr(self, name)
+            if isinstance(value, str) or not all(isinstance(u, str) and u for u in value):
+                raise BusConfigError(f"{name}={value!r}: must be a tuple of account names")
+            object.__setattr__(self, name, tuple(value))
+        if not self.gcs_users:
+            raise BusConfigError("gcs_users=(): needs the GCS's own account name")
         if self.users_file is not None:
+            both = sorted(set(self.operators) & set(self.gcs_accounts))
+            if both:
+                raise BusConfigError(
+                    f"account(s) {both}: both an operator and the GCS's; give each one role")
             users = read_users_file(self.users_file)
             missing = [u for u in self.operators if u not in users]
             if missing:
@@ -307,13 +419,83 @@ class BusConfig:
                    reconnect_period_s=reconnect_period_s, overrides=tuple(overrides),
                    config_file=config_file, credentials=credentials)
 
+    def access_control(self) -> dict:
+        """The zenoh ``access_control`` section that gives every account of the fleet its role.
+
+        Three roles, by account name (zenoh ``usrpwd`` login):
+
+        - the GCS (``gcs_users``, plus the ``credentials`` account): everything on
+          ``oceano/<fleet>/**``, both ways: it puts ``vessel/**`` and ``survey/**``,
+          declares the queryables (``command``, the latest values) and the liveliness
+          tokens, and gets the queries for them;
+        - operators (``operators``): what a reader may, and queries on ``command``;
+        - readers (every other account of ``users_file``, e.g. a console's): subscribe
+          and liveliness-subscribe on the fleet, query and liveliness-query its
+          ``vessel/**`` and ``survey/**`` keys; nothing else.
+
+        The permission is *deny* by default and rules only allow, so what is not listed
+        here (a reader's put, queryable, reply or token; a query on another fleet or on
+        the admin space) is dropped by the router where the session connects. ``ingress``
+        is what the account sends; ``egress`` is what the router sends it: readers are sent
+        the puts, the replies to their queries, the tokens and the queryables' declarations
+        (a querier's matching status needs them), never a query. The router's own session
+        (the GCS when it is the embedded router) does not pass through a transport, so no
+        rule applies to it; when the GCS connects to a ``zenohd`` mesh instead, this
+        section belongs in the config of the ``zenohd`` it connects to.
+        """
+        if self.users_file is None:
+            raise BusConfigError("access_control: needs a users_file (the accounts to give roles to)")
+        prefix = fleet_prefix(self.fleet)
+        data = [f"{prefix}/vessel/**", f"{prefix}/survey/**"]
+        commands = [f"{prefix}/command", f"{prefix}/command/**"]
+        gcs = self.gcs_accounts
+        readers = [u for u in read_users_file(self.users_file)
+                   if u not in self.operators and u not in gcs]
+        rules = [
+            {"id": "gcs", "permission": "allow", "flows": ["ingress", "egress"],
+             "messages": list(ACL_MESSAGES), "key_exprs": [f"{prefix}/**"]},
+            {"id": "subscribe", "permission": "allow", "flows": ["ingress"],
+             "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+             "key_exprs": [f"{prefix}/**"]},
+            {"id": "get", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
+             "key_exprs": data},
+            {"id": "receive", "permission": "allow", "flows": ["egress"],
+             "messages": ["put", "reply", "liveliness_token", "declare_queryable"], "key_exprs": data},
+            {"id": "command", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
+             "key_exprs": commands},
+            {"id": "command-reply", "permission": "allow", "flows": ["egress"],
+             "messages": ["reply", "declare_queryable"], "key_exprs": commands},
+        ]
+        # zenoh refuses a subject without any name; "-" cannot log in (read_users_file
+        # would not accept an empty password), so an empty role stays empty.
+        subjects = [
+            {"id": "gcs", "usernames": list(gcs)},
+            {"id": "operators", "usernames": list(self.operators) or ["-"]},
+            {"id": "readers", "usernames": readers or ["-"]},
+        ]
+        policies = [
+            {"rules": ["gcs"], "subjects": ["gcs"]},
+            {"rules": ["subscribe", "get", "receive", "command", "command-reply"],
+             "subjects": ["operators"]},
+            {"rules": ["subscribe", "get", "receive"], "subjects": ["readers"]},
+        ]
+        return {"enabled": True, "default_permission": "deny", "rules": rules,
+                "subjects": subjects, "policies": policies}
+
+    @property
+    def gcs_accounts(self) -> tuple[str, ...]:
+        """The accounts with the GCS's role (with ``users_file``): ``gcs_users``, and the
+        ``credentials`` user (the account this router logs in to the mesh with)."""
+        own = () if self.credentials is None else (self.credentials[0],)
+        return tuple(dict.fromkeys(self.gcs_users + own))
+
     def _auth_settings(self) -> list[tuple[str, str]]:
         """Zenoh's user/password authentication and, on the GCS, its access control.
 
         With ``users_file`` every session must log in (zenoh refuses the others at the
-        transport), and the access-control list lets only the ``operators`` query the
-        command key: every other account (a console's) reads the fleet's keys, subscribes and
-        asks for the latest values, but its commands never reach the GCS.
+        transport), and :meth:`access_control` gives each account its role. A router
+        without ``credentials`` logs in to other routers as ``gcs_users[0]`` with a random
+        password (zenoh needs one; nobody else can learn it).
         """
         out: list[tuple[str, str]] = []
         usrpwd: dict[str, str] = {}
@@ -322,33 +504,8 @@ class BusConfig:
         if self.users_file is not None:
             usrpwd["dictionary_file"] = str(Path(self.users_file).resolve())
             if "user" not in usrpwd:  # a router authenticates itself to other routers too
-                usrpwd.update(user="oceano-gcs", password=os.urandom(16).hex())
-            prefix = fleet_prefix(self.fleet)
-            read = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
-                    "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
-            command_keys = [f"{prefix}/command", f"{prefix}/command/**"]
-            acl = {
-                "enabled": True,
-                "default_permission": "deny",
-                "rules": [
-                    {"id": "read-fleet", "permission": "allow", "flows": ["ingress", "egress"], "messages": read,
-                     "key_exprs": [f"{prefix}/**"]},
-                    {"id": "no-commands", "permission": "deny", "flows": ["ingress"], "messages": ["query"],
-                     "key_exprs": command_keys},
-                    {"id": "commands", "permission": "allow", "flows": ["ingress", "egress"],
-                     "messages": ["query", "reply"], "key_exprs": command_keys},
-                ],
-                "subjects": [
-                    {"id": "operators", "usernames": list(self.operators)},
-                    {"id": "readers", "usernames": [u for u in read_users_file(self.users_file)
-                                                    if u not in self.operators] or ["-"]},
-                ],
-                "policies": [
-                    {"rules": ["read-fleet", "commands"], "subjects": ["operators"]},
-                    {"rules": ["read-fleet", "no-commands"], "subjects": ["readers"]},
-                ],
-            }
-            out.append(("access_control", json.dumps(acl)))
+                usrpwd.update(user=self.gcs_users[0], password=os.urandom(16).hex())
+            out.append(("access_control", json.dumps(self.access_control())))
         if usrpwd:
             out.append(("transport/auth/usrpwd", json.dumps(usrpwd)))
         return out
@@ -359,7 +516,7 @@ class BusConfig:
             try:
                 conf = zenoh.Config.from_file(Path(self.config_file))
             except Exception as exc:  # zenoh raises ZError or OSError-like errors
-                raise BusConfigError(f"config_file={self.config_file!r}: {exc}") from exc
+                raise BusConfigError(f"config_file={self.config_file!r}: {zenoh_reason(exc)}") from exc
         else:
             conf = zenoh.Config()
         settings: list[tuple[str, str]] = [("mode", json.dumps(self.mode))]
@@ -387,7 +544,7 @@ class BusConfig:
             try:
                 conf.insert_json5(key, value)
             except Exception as exc:
-                raise BusConfigError(f"zenoh config {key}={value}: {exc}") from exc
+                raise BusConfigError(f"zenoh config {key}={value}: {zenoh_reason(exc)}") from exc
         return conf
 
 
@@ -461,6 +618,25 @@ def encode_payload(kind: str, payload: Mapping[str, Any]) -> tuple[bytes, bool]:
         raise BusPayloadError(f"{kind} payload: {exc}") from exc
 
 
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"?')  # an unterminated one runs to the end
+_NOT_BRACKET = re.compile(rb"[^\[\]{}]+")
+_BRACKET_STEP = bytes.maketrans(b"[{]}", b"\x01\x01\xff\xff")
+
+
+def json_depth(data: bytes) -> int:
+    """How deep arrays and objects nest in JSON text ``data`` (0 for a scalar), without parsing it.
+
+    Brackets inside strings do not count. Linear in ``len(data)`` (two regular expression
+    passes and a cumulative sum), so it can bound what :func:`json.loads` would recurse on;
+    on text that is not JSON the number means nothing, but the parser refuses that text anyway.
+    """
+    brackets = _NOT_BRACKET.sub(b"", _JSON_STRING.sub(b"", data))
+    if not brackets:
+        return 0
+    steps = np.frombuffer(brackets.translate(_BRACKET_STEP), dtype=np.int8)
+    return int(np.cumsum(steps, dtype=np.int64).max())
+
+
 def _error_envelope(exc: BaseException) -> dict:
     return {"ok": False, "error": {"type": type(exc).__name__, "message": str(exc)}}
 
@@ -481,7 +657,10 @@ class BusStats:
     replies_sent: int = 0
     query_errors: int = 0
     commands_handled: int = 0
+    #: Commands answered with an error (``commands_refused`` included).
     commands_failed: int = 0
+    #: Commands refused unparsed: over :data:`MAX_COMMAND_BYTES` or :data:`MAX_COMMAND_DEPTH`.
+    commands_refused: int = 0
     alive_tokens: int = 0
 
 
@@ -559,9 +738,12 @@ class FleetBus:
             session = zenoh.open(conf)
         except Exception as exc:
             c = self._config
+            reason = zenoh_reason(exc)
+            if reason.startswith("Unable to connect"):
+                reason += " (is a GCS or zenohd listening there, and does it accept this login?)"
             raise BusOpenError(
                 f"zenoh.open(mode={c.mode!r}, listen={list(c.listen)}, "
-                f"connect={list(c.connect)}): {exc}"
+                f"connect={list(c.connect)}): {reason}"
             ) from exc
         self._session = session
         try:
@@ -787,11 +969,12 @@ class FleetBus:
             if raw is None and not concrete:
                 return
             reply_key = asked if concrete else command_key(self.fleet)
+            refused = False
             try:
                 envelope = {"ok": True, "result": self._run_command(handler, asked, raw)}
                 failed = False
             except Exception as exc:
-                envelope, failed = _error_envelope(exc), True
+                envelope, failed, refused = _error_envelope(exc), True, isinstance(exc, CommandRefused)
             try:
                 data = _ENCODER.encode(envelope).encode()
             except (TypeError, ValueError) as exc:
@@ -800,6 +983,7 @@ class FleetBus:
                 data = _ENCODER.encode(envelope).encode()
             with self._lock:
                 self._counts["commands_failed" if failed else "commands_handled"] += 1
+                self._counts["commands_refused"] += refused
             query.reply(reply_key, data, encoding=zenoh.Encoding.APPLICATION_JSON)
         except Exception:
             with self._lock:
@@ -810,11 +994,21 @@ class FleetBus:
     def _run_command(self, handler: CommandHandler, key: str, raw: zenoh.ZBytes | None) -> dict:
         base = command_key(self.fleet)
         suffix = key[len(base) + 1:] if key.startswith(base + "/") else ""
-        if raw is None or len(raw) == 0:
+        size = 0 if raw is None else len(raw)
+        if size == 0:
             payload: Any = {}
         else:
+            if size > MAX_COMMAND_BYTES:
+                raise CommandRefused(
+                    f"command payload of {size} bytes: over the bound of {MAX_COMMAND_BYTES} bytes")
+            data = raw.to_bytes()
+            depth = json_depth(data)
+            if depth > MAX_COMMAND_DEPTH:
+                raise CommandRefused(
+                    f"command payload nests {depth} levels deep: over the bound of "
+                    f"{MAX_COMMAND_DEPTH} levels")
             try:
-                payload = json.loads(raw.to_bytes())
+                payload = json.loads(data)
             except (UnicodeDecodeError, ValueError) as exc:
                 raise CommandPayloadError(f"command payload is not valid JSON: {exc}") from None
         if not isinstance(payload, dict):

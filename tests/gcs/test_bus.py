@@ -21,6 +21,8 @@ import pytest
 import zenoh
 
 from gcs.bus import (
+    MAX_COMMAND_BYTES,
+    MAX_COMMAND_DEPTH,
     SCHEMAS,
     BusClosedError,
     BusConfig,
@@ -33,11 +35,14 @@ from gcs.bus import (
     CommandTimeout,
     FleetBus,
     asyncio_handler,
+    check_endpoint,
     encode_payload,
+    json_depth,
     parse_cfg_override,
     parse_vessel_key,
     send_command,
     vessel_key,
+    zenoh_reason,
 )
 from gcs.errors import GcsError
 
@@ -147,6 +152,51 @@ def test_config_rejects_bad_fields(kwargs):
     with pytest.raises(BusConfigError) as info:
         BusConfig(**kwargs)
     assert isinstance(info.value, ValueError) and isinstance(info.value, GcsError)
+
+
+@pytest.mark.parametrize("endpoint, why", [
+    ("127.0.0.1:7447", "no protocol"),
+    ("tcp/127.0.0.1", "no port"),
+    ("tcp/:7447", "no host"),
+    ("tcp/127.0.0.1:70000", "not 0..65535"),
+    ("tpc/127.0.0.1:7447", "unknown protocol 'tpc'"),
+    ("tcp/::1:7447", "brackets"),
+])
+def test_bad_endpoints_are_refused_up_front_in_one_line(endpoint, why):
+    with pytest.raises(BusConfigError) as info:
+        BusConfig.client((endpoint,))
+    message = str(info.value)
+    assert message.startswith(f"connect {endpoint!r}: ") and why in message
+    assert message.endswith("a Zenoh endpoint is PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447")
+    assert "\n" not in message
+    with pytest.raises(BusConfigError, match="^listen "):
+        BusConfig(listen=(endpoint,))
+
+
+@pytest.mark.parametrize("endpoint", [
+    "tcp/127.0.0.1:7447", "tcp/[::1]:0", "udp/localhost:7447?iface=lo#rx=1", "unixsock-stream//tmp/z.sock",
+])
+def test_good_endpoints_pass(endpoint):
+    assert check_endpoint(endpoint) == endpoint
+
+
+def test_zenoh_errors_lose_their_rust_paths():
+    with pytest.raises(zenoh.ZError) as info:
+        zenoh.Config().insert_json5("mode", "peer")  # not JSON5: a bare word
+    assert "/root/.cargo" in str(info.value) or ".rs:" in str(info.value)  # what zenoh says
+    assert zenoh_reason(info.value) == "expected array, boolean, null, number, object, or string"
+    with pytest.raises(BusConfigError) as bad:
+        BusConfig(overrides=(("mode", "peer"),)).to_zenoh()
+    assert ".rs" not in str(bad.value) and "Json5Err" not in str(bad.value)
+    assert "\n" not in str(bad.value)
+
+
+def test_busy_endpoint_open_error_is_one_line_without_rust_paths(bus, endpoint):
+    with pytest.raises(BusOpenError) as info:
+        FleetBus(BusConfig(fleet="test", listen=(endpoint,))).open()
+    message = str(info.value)
+    assert "Address already in use" in message
+    assert ".rs:" not in message and "\n" not in message
 
 
 def test_config_bad_override_key_names_it():
@@ -382,6 +432,40 @@ def test_commands_reply_results_and_errors_and_keep_serving(bus, endpoint):
         assert send_command(cfg, None, {"verb": "resume"}, WAIT_S)["ok"] is True
     stats = bus.stats()
     assert (stats.commands_handled, stats.commands_failed) == (3, 4)
+
+
+def test_json_depth_counts_nesting_outside_strings():
+    assert json_depth(b"7") == 0
+    assert json_depth(b'{"verb": "hold", "args": [1, [2, {"a": 3}]]}') == 4
+    assert json_depth(b'{"verb": "[[[{{{", "q": "\\"[["}') == 1  # brackets in strings
+    assert json_depth(b"[" * 100_000) == 100_000
+    assert json_depth(b'"' + b"[" * 50) == 0  # an unterminated string runs to the end
+
+
+def test_oversized_and_too_deep_commands_are_refused_unparsed(bus, endpoint):
+    bus.serve_commands(_handler)
+    deep_ok = b'{"verb": "hold", "a": ' + b"[" * (MAX_COMMAND_DEPTH - 1) + b"]" * (MAX_COMMAND_DEPTH - 1) + b"}"
+    too_deep = b'{"verb": "hold", "a": ' + b"[" * MAX_COMMAND_DEPTH + b"]" * MAX_COMMAND_DEPTH + b"}"
+    cases = [
+        (b'{"verb": "hold", "pad": "' + b"x" * (20 * 1024 * 1024) + b'"}', f"bound of {MAX_COMMAND_BYTES} bytes"),
+        (b"[" * 100_000 + b"]" * 100_000, f"bound of {MAX_COMMAND_BYTES} bytes"),
+        (b"[" * 60_000, f"nests 60000 levels deep: over the bound of {MAX_COMMAND_DEPTH} levels"),
+        (too_deep, f"nests {MAX_COMMAND_DEPTH + 1} levels deep"),
+    ]
+    with client(endpoint) as c:
+        for payload, said in cases:
+            replies = [json.loads(r.ok.payload.to_bytes()) for r in c.get(
+                "oceano/test/command", payload=payload, timeout=WAIT_S) if r.ok is not None]
+            assert len(replies) == 1 and replies[0]["ok"] is False
+            assert replies[0]["error"]["type"] == "CommandRefused", replies[0]
+            assert said in replies[0]["error"]["message"]
+        at_bound = [json.loads(r.ok.payload.to_bytes()) for r in c.get(
+            "oceano/test/command", payload=deep_ok, timeout=WAIT_S)]
+        assert at_bound == [{"ok": True, "result": {"did": "hold", "sysid": None}}]
+        assert send_command(c, "test", {"verb": "resume"}, WAIT_S)["ok"] is True
+    stats = bus.stats()
+    assert (stats.commands_refused, stats.commands_failed, stats.commands_handled) == (4, 4, 2)
+    assert stats.query_errors == 0
 
 
 def test_send_command_raises_typed_timeout_without_a_server(bus, endpoint):
