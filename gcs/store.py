@@ -3,18 +3,66 @@
 A local SQLite database (WAL journal), written in one transaction per flush, so a GCS killed
 with ``kill -9`` restarts where it was: every mission resumes at the point the vessel had
 acknowledged, and nothing acknowledged is sent again.
+
+The file is read as untrusted input, since the service resumes driving boats from it. It is
+checked when the :class:`Store` is opened, before anything runs:
+
+- the file must be ours: an SQLite database with our ``application_id`` and a schema version
+  this code reads (``user_version``, and the same in table ``meta``). A file written before the
+  header existed (exactly our two tables) is adopted and given the header;
+- every row must be valid: vessel ids (:func:`gcs.vessel_id.check`), path ids (1..65535), the
+  points (finite, shape (M, 3)), the indices within the path (``0 <= held_first <= held_end <= M``,
+  ``0 <= current_index < M``), JSON objects where JSON is stored. A row that is not is an error
+  naming the table, the row id and the vessel: a skipped row would be a mission silently
+  forgotten.
+
+A file that is empty (0 bytes), not SQLite, SQLite without our schema, or holds an invalid row
+is a :class:`~gcs.errors.StoreError`, unless ``fresh=True`` (``--fresh-state``): then the file (and
+its ``-wal``/``-shm``) is moved aside to ``<name>.unusable-<UTC time>`` (nothing is destroyed,
+not even a 0-byte file: its WAL may hold pages) and a new database is started. A missing file
+is a first run and simply created.
+
+Path ids are never reused across restarts: ``meta.path_id_mark`` is at least every
+``next_path_id`` ever saved, kept when a vessel is deleted (:meth:`Store.delete`), so a vessel the
+GCS no longer remembers (forgotten, or on a fresh database) is not given an id its boat may
+still hold (:meth:`Store.next_path_id_floor`). When the previous state was lost (a file set aside
+or empty), the mark starts from the wall clock instead of 1, the id every fresh start would give.
+
+Writes are what changed: a path's points and payload once per path id (table ``path``), then its
+progress (``held_first``, ``held_end``, ``current_index``: table ``progress``, a row of its own
+since SQLite rewrites a whole row, megabytes of points, to change one column) and the estimate
+as small updates. A record that
+would not pass the load check is not written (counted in ``rejected``): the file always loads.
 """
 
 from __future__ import annotations
 
 import json
+import logging
+import os
 import sqlite3
+import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .errors import GcsError
+from .errors import StoreError
+from .vessel_id import VesselIdError, check
+
+__all__ = ["APPLICATION_ID", "PathRecord", "SCHEMA_VERSION", "Store", "StoreError", "VesselRecord"]
+
+log = logging.getLogger("oceano.gcs.store")
+
+APPLICATION_ID = 0x4F43_4E4F  # "OCNO" in the SQLite header: this file is an Oceano GCS state DB
+SCHEMA_VERSION = 2  # 1: vessel and path tables only (no header); 2: + meta, application_id
+MAX_PATH_ID = 65535  # the wire's uint16, 0 excluded
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+_TABLES_1 = {"vessel": ("sysid", "kind", "next_path_id", "estimate"),
+             "path": ("sysid", "path_id", "points", "held_first", "held_end", "current_index", "payload")}
+_TABLES = _TABLES_1 | {"progress": ("sysid", "path_id", "held_first", "held_end", "current_index"),
+                       "meta": ("key", "value")}
 
 # Column ``sysid`` holds the vessel id (gcs.vessel_id): the system id itself on network 0, which
 # is what files written before networks existed hold.
@@ -34,11 +82,20 @@ CREATE TABLE IF NOT EXISTS path (
     current_index INTEGER NOT NULL,
     payload TEXT NOT NULL
 );
+-- Progress apart from the points: SQLite rewrites a whole row (its overflow pages: megabytes
+-- for a long path) to update one column of it. Overrides the path row's indices when present.
+CREATE TABLE IF NOT EXISTS progress (
+    sysid INTEGER PRIMARY KEY REFERENCES path(sysid),
+    path_id INTEGER NOT NULL,
+    held_first INTEGER NOT NULL,
+    held_end INTEGER NOT NULL,
+    current_index INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS meta (
+    key TEXT PRIMARY KEY,
+    value NOT NULL
+);
 """
-
-
-class StoreError(GcsError, RuntimeError):
-    """The state database cannot be opened or read; names the file."""
 
 
 @dataclass(frozen=True)
@@ -60,63 +117,355 @@ class VesselRecord:
     path: PathRecord | None
 
 
-class Store:
-    """The GCS's SQLite state file."""
+class _Invalid(ValueError):
+    """One field of one row is not valid (the caller names the table and row)."""
 
-    def __init__(self, path: str | Path) -> None:
+
+def _int(name: str, value: object, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise _Invalid(f"{name} = {value!r}: expected an integer in {lo}..{hi}")
+    return value
+
+
+def _json_object(name: str, text: object) -> dict:
+    if not isinstance(text, str):
+        raise _Invalid(f"{name}: expected JSON text, got {type(text).__name__}")
+    try:
+        value = json.loads(text)
+    except ValueError as exc:
+        raise _Invalid(f"{name}: not JSON ({exc})") from None
+    if not isinstance(value, dict):
+        raise _Invalid(f"{name}: expected a JSON object, got {type(value).__name__}")
+    return value
+
+
+def _points(blob: object) -> np.ndarray:
+    if not isinstance(blob, bytes) or not blob or len(blob) % 24:
+        n = len(blob) if isinstance(blob, bytes) else type(blob).__name__
+        raise _Invalid(f"points: expected a non-empty blob of (x, y, speed) float64 triples, got {n} bytes")
+    pts = np.frombuffer(blob, dtype="<f8").reshape(-1, 3)
+    if not np.isfinite(pts).all():
+        raise _Invalid(f"points: {int((~np.isfinite(pts)).any(axis=1).sum())} of {len(pts)} are not finite")
+    return pts.copy()
+
+
+def _check_vessel(vid: object, kind: object, next_pid: object) -> None:
+    try:
+        check(vid)
+    except VesselIdError as exc:
+        raise _Invalid(str(exc)) from None
+    if not isinstance(kind, str) or not 0 < len(kind) <= 32:
+        raise _Invalid(f"kind = {kind!r}: expected a name of 1..32 characters")
+    _int("next_path_id", next_pid, 1, MAX_PATH_ID)
+
+
+def _check_path(path_id: object, n: int, first: object, end: object, cur: object, payload: dict) -> None:
+    _int("path_id", path_id, 1, MAX_PATH_ID)
+    _int("held_first", first, 0, n)
+    _int("held_end", end, first, n)  # type: ignore[arg-type]
+    _int("current_index", cur, 0, n - 1)
+    if payload.get("path_id", path_id) != path_id:
+        raise _Invalid(f"payload.path_id = {payload['path_id']!r} but the row's path_id is {path_id}")
+
+
+class Store:
+    """The GCS's SQLite state file, checked when opened (see the module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        The database file.
+    fresh : bool
+        Start a new database when the file is empty, not ours or holds an invalid row (the
+        file is moved aside), instead of raising :class:`StoreError`.
+    wall : callable
+        Unix seconds: names a file set aside, seeds the path id mark after lost state.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, fresh: bool = False,
+                 wall: Callable[[], float] = time.time) -> None:
         self.path = Path(path)
+        self._wall = wall
+        self.set_aside: Path | None = None  # where an unusable file was moved (fresh=True)
+        self.writes = 0  # transactions
+        self.path_writes = 0  # path rows written whole (points, payload)
+        self.progress_writes = 0  # path rows updated in place
+        self.rejected = 0  # records not written: they would not load
+        self.save_errors = 0
+        self.last_error: str | None = None
+        self._saved_path: dict[int, tuple[int, int]] = {}  # vessel id -> (path id, points) in the file
+        self._db: sqlite3.Connection | None = None
+        try:
+            self._records = self._open_checked()
+        except StoreError as exc:
+            self._close_db()
+            if not fresh:
+                raise
+            self._set_aside(exc)
+            self._records = self._open_checked(new_mark=self._seed_mark())
+        self._saved_path = {r.vid: (r.path.path_id, len(r.path.points)) for r in self._records if r.path}
+
+    # ------------------------------------------------------------------ opening
+    def _fail(self, what: str) -> StoreError:
+        return StoreError(f"state DB {self.path}: {what}")
+
+    def _open_checked(self, new_mark: int = 1) -> list[VesselRecord]:
+        if self.path.is_dir():
+            raise self._fail("is a directory")
+        existed = self.path.exists()
+        if existed:
+            try:
+                with open(self.path, "rb") as f:
+                    head = f.read(len(_SQLITE_MAGIC))
+            except OSError as exc:
+                raise self._fail(f"cannot read: {exc.strerror or exc}") from exc
+            if not head:
+                raise self._fail("is empty (0 bytes): the previous state is lost (--fresh-state starts anew)")
+            if head != _SQLITE_MAGIC:
+                raise self._fail("is not an SQLite database, so not an oceano state DB "
+                                 "(--fresh-state moves it aside and starts anew)")
         try:
             self._db = sqlite3.connect(self.path, isolation_level=None)
+            app_id = self._db.execute("PRAGMA application_id").fetchone()[0]
+            version = self._db.execute("PRAGMA user_version").fetchone()[0]
+            tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if not existed:
+                self._create(new_mark)
+            elif app_id == APPLICATION_ID:
+                if version > SCHEMA_VERSION:
+                    raise self._fail(f"schema version {version} is newer than this GCS reads ({SCHEMA_VERSION})")
+                if version < SCHEMA_VERSION or not tables >= set(_TABLES):
+                    raise self._fail(f"oceano state DB with schema version {version} and tables "
+                                     f"{sorted(tables)}: expected version {SCHEMA_VERSION} with {sorted(_TABLES)}")
+                self._check_columns(_TABLES)
+            elif app_id == 0 and version == 0 and tables == set(_TABLES_1):
+                self._check_columns(_TABLES_1)  # schema 1, before the header: ours, adopted below
+                mark = self._db.execute("SELECT MAX(next_path_id) FROM vessel").fetchone()[0]
+                self._create(max(1, mark or 1))
+                log.info("state DB %s: schema 1 given an oceano header (schema %d)", self.path, SCHEMA_VERSION)
+            elif not tables:
+                raise self._fail("is an SQLite database with no tables: the previous state is lost "
+                                 "(--fresh-state starts anew)")
+            else:
+                raise self._fail(f"is an SQLite database that is not an oceano state DB (application_id "
+                                 f"{app_id:#x}, tables {sorted(tables)}); --fresh-state moves it aside")
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")  # a killed process loses no commit
-            self._db.executescript(SCHEMA)
+            self._db.execute("PRAGMA journal_size_limit=4194304")  # a checkpointed WAL shrinks back
+            return self._read_rows()
         except sqlite3.Error as exc:
-            raise StoreError(f"{self.path}: {exc}") from exc
-        self.writes = 0
+            raise self._fail(str(exc)) from exc
 
-    def save(self, vessels: list[VesselRecord]) -> None:
-        """Write these vessels (and their paths) in one transaction."""
+    def _create(self, mark: int) -> None:
+        assert self._db is not None
+        self._db.execute("BEGIN")
+        for stmt in SCHEMA.split(";"):
+            if stmt.strip():
+                self._db.execute(stmt)
+        self._db.execute(f"PRAGMA application_id={APPLICATION_ID}")
+        self._db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+        self._db.executemany("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)",
+                             [("schema", "oceano.gcs.state"), ("version", SCHEMA_VERSION), ("path_id_mark", mark)])
+        self._db.execute("COMMIT")
+
+    def _check_columns(self, tables: dict[str, tuple[str, ...]]) -> None:
+        assert self._db is not None
+        for table, want in tables.items():
+            have = tuple(r[1] for r in self._db.execute(f"PRAGMA table_info({table})"))
+            if have != want:
+                raise self._fail(f"table {table} has columns {have}, expected {want}")
+
+    def _read_rows(self) -> list[VesselRecord]:
+        assert self._db is not None
+        meta = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
+        try:
+            self._mark = _int("path_id_mark", meta.get("path_id_mark"), 1, MAX_PATH_ID)
+        except _Invalid as exc:
+            raise self._fail(f"table meta, key path_id_mark: {exc}") from None
+        vessels: dict[int, tuple] = {}
+        for rowid, vid, kind, next_pid, est in self._db.execute(
+                "SELECT rowid, sysid, kind, next_path_id, estimate FROM vessel ORDER BY sysid"):
+            try:
+                _check_vessel(vid, kind, next_pid)
+                estimate = None if est is None else _json_object("estimate", est)
+            except _Invalid as exc:
+                raise self._fail(f"table vessel, row {rowid} (vessel {vid!r}): {exc}") from None
+            vessels[vid] = (kind, next_pid, estimate)
+        progress = {r[1]: r for r in self._db.execute(
+            "SELECT rowid, sysid, path_id, held_first, held_end, current_index FROM progress")}
+        paths: dict[int, PathRecord] = {}
+        for rowid, vid, pid, blob, first, end, cur, payload in self._db.execute(
+                "SELECT rowid, sysid, path_id, points, held_first, held_end, current_index, payload FROM path"):
+            where = f"table path, row {rowid} (vessel {vid!r})"
+            try:
+                if vid not in vessels:
+                    raise _Invalid("no row of this vessel in table vessel")
+                pts = _points(blob)
+                body = _json_object("payload", payload)
+                _check_path(pid, len(pts), first, end, cur, body)
+                if vid in progress:
+                    prow, _, ppid, first, end, cur = progress.pop(vid)
+                    where = f"table progress, row {prow} (vessel {vid!r})"
+                    if ppid != pid:
+                        raise _Invalid(f"path_id = {ppid!r} but table path holds path {pid} of this vessel")
+                    _check_path(pid, len(pts), first, end, cur, body)
+            except _Invalid as exc:
+                raise self._fail(f"{where}: {exc}") from None
+            paths[vid] = PathRecord(pid, pts, first, end, cur, body)
+        for prow, vid, *_ in progress.values():
+            raise self._fail(f"table progress, row {prow} (vessel {vid!r}): no row of this vessel in table path")
+        return [VesselRecord(vid, kind, next_pid, est, paths.get(vid))
+                for vid, (kind, next_pid, est) in vessels.items()]
+
+    def _seed_mark(self) -> int:
+        # What the boats hold is unknown: any id but the 1 every fresh start gives is likelier new.
+        return 1 + int(self._wall()) % MAX_PATH_ID
+
+    def _set_aside(self, why: StoreError) -> None:
+        """Move an unusable file (and its WAL) aside, or raise ``why`` if there is none to move."""
+        if not self.path.exists() or self.path.is_dir():
+            raise why  # nothing to set aside; the error stands (a directory is not ours to move)
+        stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime(self._wall()))
+        aside = self.path.with_name(f"{self.path.name}.unusable-{stamp}")
+        n = 1
+        while aside.exists():
+            n += 1
+            aside = self.path.with_name(f"{self.path.name}.unusable-{stamp}-{n}")
+        for suffix in ("-wal", "-shm"):
+            side = self.path.with_name(self.path.name + suffix)
+            if side.exists():
+                side.rename(aside.with_name(aside.name + suffix))
+        self.path.rename(aside)
+        self.set_aside = aside
+        log.warning("%s; moved to %s, starting anew (--fresh-state)", why, aside)
+
+    def _close_db(self) -> None:
+        if self._db is not None:
+            self._db.close()
+            self._db = None
+
+    # ------------------------------------------------------------------ reading
+    def load(self) -> list[VesselRecord]:
+        """The vessels stored, as checked when the store was opened."""
+        return list(self._records)
+
+    def next_path_id_floor(self) -> int:
+        """A path id no boat the store has known may still hold as its next: at least every
+        ``next_path_id`` ever saved, including vessels since deleted. Give it to a vessel the
+        store has no record of (new, or forgotten and back); a restored vessel's own
+        ``next_path_id`` is exact. Ids wrap at 65535 as on the wire; past that the mark stays
+        at 65535."""
+        return self._mark
+
+    def stats(self) -> dict:
+        """Counters for a status report (JSON-ready)."""
+        return {"path": str(self.path), "writes": self.writes, "path_writes": self.path_writes,
+                "progress_writes": self.progress_writes, "rejected": self.rejected,
+                "save_errors": self.save_errors, "last_error": self.last_error,
+                "set_aside": str(self.set_aside) if self.set_aside else None, "path_id_floor": self._mark}
+
+    # ------------------------------------------------------------------ writing
+    def _valid(self, v: VesselRecord) -> bool:
+        try:
+            _check_vessel(v.vid, v.kind, v.next_path_id)
+            if v.estimate is not None and not isinstance(v.estimate, dict):
+                raise _Invalid(f"estimate: expected a dict, got {type(v.estimate).__name__}")
+            if v.path is not None:
+                p = v.path
+                if np.shape(p.points)[1:] != (3,) or len(p.points) < 1:
+                    raise _Invalid(f"points: expected shape (M, 3), got {np.shape(p.points)}")
+                _check_path(p.path_id, len(p.points), p.held_first, p.held_end, p.current_index, p.payload)
+        except _Invalid as exc:
+            self.rejected += 1
+            self.last_error = f"vessel {v.vid!r} not saved: {exc}"
+            log.error("state DB %s: vessel %r not saved (it would not load): %s", self.path, v.vid, exc)
+            return False
+        return True
+
+    def save(self, vessels: Iterable[VesselRecord]) -> None:
+        """Write what changed of these vessels in one transaction; raises :class:`StoreError`."""
+        vessels = [v for v in vessels if self._valid(v)]
         if not vessels:
             return
-        self._db.execute("BEGIN")
+        db = self._connection()
+        wrote: dict[int, tuple[int, int]] = {}
+        whole = progress = 0
+        mark = self._mark
         try:
+            db.execute("BEGIN")
             for v in vessels:
-                self._db.execute(
+                db.execute(
                     "INSERT INTO vessel(sysid, kind, next_path_id, estimate) VALUES (?, ?, ?, ?) "
                     "ON CONFLICT(sysid) DO UPDATE SET kind=excluded.kind, next_path_id=excluded.next_path_id, "
                     "estimate=COALESCE(excluded.estimate, vessel.estimate)",
                     (v.vid, v.kind, v.next_path_id, json.dumps(v.estimate) if v.estimate else None))
-                if v.path is not None:
-                    p = v.path
-                    self._db.execute(
-                        "INSERT INTO path(sysid, path_id, points, held_first, held_end, current_index, payload) "
-                        "VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT(sysid) DO UPDATE SET path_id=excluded.path_id, "
-                        "points=excluded.points, held_first=excluded.held_first, held_end=excluded.held_end, "
-                        "current_index=excluded.current_index, payload=excluded.payload",
+                mark = max(mark, v.next_path_id)
+                p = v.path
+                if p is None:
+                    continue
+                mark = max(mark, p.path_id % MAX_PATH_ID + 1)
+                key = (p.path_id, len(p.points))
+                if self._saved_path.get(v.vid) == key:  # a path id names its points: only progress moved
+                    db.execute("INSERT OR REPLACE INTO progress(sysid, path_id, held_first, held_end, current_index) "
+                               "VALUES (?, ?, ?, ?, ?)", (v.vid, p.path_id, p.held_first, p.held_end, p.current_index))
+                    progress += 1
+                else:
+                    db.execute(
+                        "INSERT OR REPLACE INTO path(sysid, path_id, points, held_first, held_end, current_index, "
+                        "payload) VALUES (?, ?, ?, ?, ?, ?, ?)",
                         (v.vid, p.path_id, np.ascontiguousarray(p.points, dtype="<f8").tobytes(), p.held_first,
                          p.held_end, p.current_index, json.dumps(p.payload)))
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
+                    db.execute("DELETE FROM progress WHERE sysid=?", (v.vid,))
+                    wrote[v.vid] = key
+                    whole += 1
+            if mark != self._mark:
+                db.execute("UPDATE meta SET value=? WHERE key='path_id_mark'", (mark,))
+            db.execute("COMMIT")
+        except (sqlite3.Error, ValueError, TypeError) as exc:  # a full disk, a payload json cannot write
+            self._rollback()
+            raise self._save_failed(exc) from exc
+        self._saved_path.update(wrote)
+        self._mark = mark
         self.writes += 1
+        self.path_writes += whole
+        self.progress_writes += progress
 
-    def load(self) -> list[VesselRecord]:
+    def delete(self, vids: Iterable[int]) -> int:
+        """Forget these vessels (retention); their path ids stay in the mark. Returns rows deleted."""
+        vids = [v for v in vids if isinstance(v, int) and not isinstance(v, bool)]
+        if not vids:
+            return 0
+        db = self._connection()
         try:
-            rows = self._db.execute(
-                "SELECT v.sysid, v.kind, v.next_path_id, v.estimate, p.path_id, p.points, p.held_first, "
-                "p.held_end, p.current_index, p.payload FROM vessel v LEFT JOIN path p USING (sysid) "
-                "ORDER BY v.sysid").fetchall()
+            db.execute("BEGIN")
+            db.executemany("DELETE FROM progress WHERE sysid=?", [(v,) for v in vids])
+            db.executemany("DELETE FROM path WHERE sysid=?", [(v,) for v in vids])
+            n = sum(db.execute("DELETE FROM vessel WHERE sysid=?", (v,)).rowcount for v in vids)
+            db.execute("COMMIT")
         except sqlite3.Error as exc:
-            raise StoreError(f"{self.path}: {exc}") from exc
-        out = []
-        for sysid, kind, next_pid, est, pid, pts, first, end, cur, payload in rows:
-            path = None
-            if pid is not None:
-                path = PathRecord(pid, np.frombuffer(pts, dtype="<f8").reshape(-1, 3).copy(), first, end, cur,
-                                  json.loads(payload))
-            out.append(VesselRecord(sysid, kind, next_pid, json.loads(est) if est else None, path))
-        return out
+            self._rollback()
+            raise self._save_failed(exc) from exc
+        for v in vids:
+            self._saved_path.pop(v, None)
+        self.writes += 1
+        return n
+
+    def _connection(self) -> sqlite3.Connection:
+        if self._db is None:
+            raise self._fail("store is closed")
+        return self._db
+
+    def _rollback(self) -> None:
+        try:
+            if self._db is not None and self._db.in_transaction:
+                self._db.execute("ROLLBACK")
+        except sqlite3.Error:
+            pass
+
+    def _save_failed(self, exc: Exception) -> StoreError:
+        self.save_errors += 1
+        self.last_error = str(exc)
+        return self._fail(f"cannot write: {exc}")
 
     def close(self) -> None:
-        self._db.close()
+        self._close_db()
