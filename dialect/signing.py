@@ -19,7 +19,7 @@ clock and ``max_lead_s``, a timestamp further ahead of the clock than that is re
 ``FUTURE``) even when its signature is good, so one frame from a key holder whose clock is a year
 ahead cannot lock everyone else out for a year either.
 :class:`dialect.stream.FrameParser` takes a verifier and reports what it rejects as
-``BadKind.UNSIGNED``, ``BAD_SIGNATURE`` or ``REPLAY``.
+``BadKind.UNSIGNED``, ``BAD_SIGNATURE``, ``REPLAY`` or ``FUTURE``.
 """
 
 from __future__ import annotations

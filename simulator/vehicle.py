@@ -14,6 +14,19 @@ its time-division slot only, paced by its airtime at the radio's baud rate.
 :class:`VehicleGuidance` stands in for the :class:`simulator.guidance.PathFollower` in the
 fleet's control loop and applies the vehicle's mode, arming and guidance overrides to it.
 
+Signing, the boat's trust boundary: with keys, only signed uplink with a fresh timestamp
+takes effect (:class:`dialect.signing.SignatureVerifier`), judged against the boat's UTC
+(``signing_clock``, or ``utc_at_boot_s`` plus simulated time). A signed timestamp more than
+``VehicleConfig.signing_max_lead_s`` (10 s) ahead of that clock is refused and counted
+(``rejected_future``), so one frame from a key holder dated a year ahead cannot lock the
+genuine GCS's stream for a year: a lock-out lasts at most that lead. The way back in sooner:
+when the GCS-loss failsafe (``FS_GCS_TIMEOUT``) fires, the boat forgets every stream whose last
+timestamp leads its clock (``signing_unlocks``), and the GCS's next frame starts a new stream.
+A new stream, after that or after a reboot, must start within
+``VehicleConfig.signing_window_s`` (10 s) of the clock, so frames recorded earlier (a
+previous boot's among them) are refused from the first frame on. Without a clock the verifier
+behaves as pymavlink's: no lead bound, 60 s from the newest timestamp, nothing forgotten.
+
 Conventions (ArduPilot's where the issue is silent): mission item 0 is the home position
 and is not navigated; items from seq 1 are, and MISSION_ITEM_REACHED is sent for each of
 them. At the end of an oceano path (LAST window) or of a mission the mode stays AUTO and
@@ -166,6 +179,20 @@ class VehicleConfig:
         standard-stream interval are multiplied by it, so that a sped-up simulation keeps
         to the slots of a GCS that plans in wall-clock time. 1 (``oceano sim``) for a GCS
         on the simulation's scaled clock. Airtime is always simulated time.
+    signing_max_lead_s : float or None
+        With signing keys and a clock (UTC, see :class:`VehicleCore`): how far a signed uplink
+        timestamp may lead the boat's clock (s) before the frame is refused as ``FUTURE``
+        (``rejected_future``). 10 s, the GCS's bound on telemetry (``admission.max_lead_s``):
+        GNSS and NTP clocks agree to well under a second, and a frame a key holder dates
+        further ahead could lock the genuine GCS's stream for as long. None: no bound.
+    signing_window_s : float
+        With signing keys and a clock: how far behind the boat's clock (or the newest timestamp
+        it accepted) a new signed stream may start (s). 10 s: a fresh verifier (a rebooted
+        boat, or one that forgot a locked stream) takes no frame recorded longer ago, yet a
+        GCS frame that waited a few radio cycles in a queue still starts its stream. Keep it
+        at least ``signing_max_lead_s``: then a timestamp that led by up to that much cannot
+        keep a newly started stream of the genuine GCS out. Without a clock pymavlink's 60 s
+        apply (the newest accepted timestamp is then the only reference).
     """
 
     baud: float = 9600.0
@@ -187,6 +214,8 @@ class VehicleConfig:
     spacing_m: float = 1.0
     join_distance_m: float = 3.0
     link_time_scale: float = 1.0
+    signing_max_lead_s: float | None = 10.0
+    signing_window_s: float = 10.0
 
     def __post_init__(self) -> None:
         for name in ("baud", "free_rate_hz", "link_time_scale", "heartbeat_interval_s", "origin_interval_s",
@@ -200,6 +229,12 @@ class VehicleConfig:
             raise SimulatorParameterError(f"VehicleConfig.queue_frames = {self.queue_frames!r}: must be >= 1")
         if not self.std_interval_s >= 0:
             raise SimulatorParameterError(f"VehicleConfig.std_interval_s = {self.std_interval_s!r}: must be >= 0")
+        if self.signing_max_lead_s is not None and not self.signing_max_lead_s >= 0:
+            raise SimulatorParameterError(
+                f"VehicleConfig.signing_max_lead_s = {self.signing_max_lead_s!r}: must be >= 0 (or None)")
+        if not self.signing_window_s >= 0:
+            raise SimulatorParameterError(
+                f"VehicleConfig.signing_window_s = {self.signing_window_s!r}: must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -381,20 +416,30 @@ class VehicleCore:
         32-byte MAVLink 2 signing keys (the fleet's and/or this boat's own). When given, every
         frame the boat receives must be signed with one of them and carry a fresh timestamp
         (GCS HEARTBEATs too, since they feed the failsafe); the others are dropped and counted
-        in ``stats`` as ``rejected_unsigned``, ``rejected_bad_signature``, ``rejected_replay``.
-        Without keys everything is accepted (stock clients).
+        in ``stats`` as ``rejected_unsigned``, ``rejected_bad_signature``, ``rejected_replay``
+        and ``rejected_future``. Without keys everything is accepted (stock clients).
     sign_telemetry : bool
         Sign what the boat sends with the first of ``signing_keys``.
     signing_clock : callable, optional
-        Unix time (s) for the verifier's replay window and the telemetry timestamps (see
-        :class:`dialect.signing.SignatureVerifier`); None in a simulated-clock run.
+        The boat's UTC as a Unix time (s), as its GNSS receiver gives it: the verifier's
+        reference for the replay window and the lead bound, and the telemetry timestamps (see
+        :class:`dialect.signing.SignatureVerifier`). ``oceano sim`` passes :func:`time.time`.
+    utc_at_boot_s : float, optional
+        For a simulated-clock run instead of ``signing_clock``: the Unix time (s) at
+        ``boot_s``; the boat's UTC is then ``utc_at_boot_s + (now_s − boot_s)`` with ``now_s``
+        the latest time its owner handed to :meth:`receive` or :meth:`poll` (not the physics'
+        time in :meth:`observe`, which may run up to a control tick ahead), which is what a
+        GNSS receiver in the simulation would report. Only sound when the GCS signs on the
+        same clock: a GCS that signs with the wall clock beside a simulation that runs faster
+        than real time drifts behind it, so there is no default. Neither given: the verifier
+        has no clock (no lead bound, no reboot protection, no lock-out recovery).
     """
 
     def __init__(self, sysid: int, follower: PathFollower, origin: GeoOrigin,
                  config: VehicleConfig | None = None, *, boot_s: float = 0.0,
                  compid: int = mav.MAV_COMP_ID_AUTOPILOT1, datagram: bool = True,
                  signing_keys: list[bytes] | tuple[bytes, ...] | None = None, sign_telemetry: bool = False,
-                 signing_clock: Callable[[], float] | None = None) -> None:
+                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None) -> None:
         if not 1 <= sysid <= 254:
             raise SimulatorParameterError(f"sysid = {sysid!r}: need 1..254")
         self.sysid = int(sysid)
@@ -410,11 +455,23 @@ class VehicleCore:
         keys = tuple(signing_keys or ())
         if sign_telemetry and not keys:
             raise SimulatorParameterError("sign_telemetry = True: needs signing_keys")
-        self.verifier = SignatureVerifier(keys, clock=signing_clock) if keys else None
+        if signing_clock is not None and utc_at_boot_s is not None:
+            raise SimulatorParameterError("signing_clock and utc_at_boot_s: give one clock, not both")
+        self._now_s = self.boot_s  # latest time the owner handed in (the simulated GNSS clock)
+        self._utc_at_boot_s = None if utc_at_boot_s is None else float(utc_at_boot_s)
+        if utc_at_boot_s is not None:
+            signing_clock = self._simulated_utc
+        self._signing_clock = signing_clock
+        self.verifier = None
+        if keys:
+            cfg = self.config
+            window_s = cfg.signing_window_s if signing_clock is not None else 60.0
+            self.verifier = SignatureVerifier(keys, clock=signing_clock, replay_window_s=window_s,
+                                              max_lead_s=cfg.signing_max_lead_s)
+        self._failsafe_seen = False  # the follower's failsafe at the last look (lock-out recovery)
         self._parser = FrameParser(datagram=datagram, verifier=self.verifier)
         self._mav = mav.MAVLink(None, self.sysid, self.compid)
         self._scratch = mav.MAVLink(None, self.sysid, self.compid)
-        self._signing_clock = signing_clock
         self.sign_telemetry = bool(sign_telemetry)
         if self.sign_telemetry:
             for m in (self._mav, self._scratch):  # the scratch packer too: lengths include the signature
@@ -459,7 +516,8 @@ class VehicleCore:
         # Statistics.
         self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0, "frames_in": 0,
                       "bad_in": 0, "unsupported_commands": 0, "rejected_unsigned": 0,
-                      "rejected_bad_signature": 0, "rejected_replay": 0}
+                      "rejected_bad_signature": 0, "rejected_replay": 0, "rejected_future": 0,
+                      "signing_unlocks": 0}
         self.on_statustext: Callable[[str], None] | None = None
 
     # -- parameters ----------------------------------------------------------------------
@@ -524,9 +582,43 @@ class VehicleCore:
     def time_boot_ms(self, t_s: float) -> int:
         return max(0, int(round((t_s - self.boot_s) * 1000.0)))
 
+    def _simulated_utc(self) -> float:
+        return self._utc_at_boot_s + (self._now_s - self.boot_s)
+
+    def _tick(self, now_s: float | None) -> None:
+        """Advance the core's notion of now (unless None); on the failsafe's rising edge, unlock signing."""
+        if now_s is not None:
+            self._now_s = max(self._now_s, float(now_s))
+        failsafe = self.follower.failsafe
+        if failsafe and not self._failsafe_seen:
+            self._unlock_signing()
+        self._failsafe_seen = failsafe
+
+    def _unlock_signing(self) -> None:
+        """The way back in after a lock-out: forget the senders whose stream leads the clock.
+
+        A stream whose last timestamp is ahead of the boat's clock refuses its genuine sender
+        until the clock catches up (by at most ``signing_max_lead_s``). When the GCS-loss
+        failsafe fires, the boat forgets the streams of every system with such a stream, so
+        the GCS's next frame starts a new stream, which must still be within
+        ``signing_window_s`` of the clock. Streams behind the clock lock nobody out and are
+        kept, so frames already accepted from them cannot be replayed. Without a clock a
+        lock-out cannot be told from a sender that is merely quiet: nothing is forgotten.
+        """
+        if self.verifier is None or self._signing_clock is None:
+            return
+        now = unix_to_ticks(self._signing_clock())
+        ahead = sorted({sysid for (_, sysid, _), ts in self.verifier.streams.items() if ts > now})
+        for sysid in ahead:
+            self.verifier.forget(sysid)
+        if ahead:
+            self.stats["signing_unlocks"] += 1
+            self.statustext("signing: unlocked sysid " + ",".join(map(str, ahead)), mav.MAV_SEVERITY_WARNING)
+
     # -- inputs ----------------------------------------------------------------------------
     def observe(self, reading: SensorReading, state: BoatState) -> None:
         """The sensors' reading of one control tick and the navigation estimate after it."""
+        self._tick(None)  # the follower may have just entered its failsafe
         self.state = state
         if math.isfinite(reading.x_m) and math.isfinite(reading.y_m):
             # GPS_RAW_INT carries the receiver's own fix (world frame), as on a real autopilot;
@@ -552,6 +644,7 @@ class VehicleCore:
 
     def receive(self, data: bytes, now_s: float) -> None:
         """Bytes from the link (a datagram or a piece of a serial stream)."""
+        self._tick(now_s)
         for ev in self._parser.feed(data):
             if not isinstance(ev, Frame):
                 if ev.kind in REJECTED_KINDS:
@@ -629,6 +722,7 @@ class VehicleCore:
             that polls only every ``horizon_s`` still fills the channel (they leave early
             by at most that much).
         """
+        self._tick(now_s)
         self._periodic(now_s)
         frames: list[bytes] = []
         while self._acks or self._telem:

@@ -61,7 +61,11 @@ class SimFleet:
     sign_telemetry : bool
         Boats with a key sign what they send (with their own key if they have one).
     signing_clock : callable, optional
-        Unix time (s) for the boats' replay windows and telemetry timestamps.
+        The boats' UTC, Unix time (s), for their replay windows, lead bound and telemetry
+        timestamps (``oceano sim``: :func:`time.time`).
+    utc_at_boot_s : float, optional
+        Instead, in a simulated-clock run: the Unix time at the fleet's start; each boat's UTC
+        is then this plus the simulated time since (see :class:`~simulator.vehicle.VehicleCore`).
     """
 
     def __init__(self, n_boats: int, origin: GeoOrigin, *, mission: Mission | None = None,
@@ -69,7 +73,7 @@ class SimFleet:
                  guidance: GuidanceParams | None = None, sensors: SensorParams | None = None,
                  datagram: bool = True, x0: np.ndarray | None = None, signing_key: bytes | None = None,
                  boat_keys: dict[int, bytes] | None = None, sign_telemetry: bool = False,
-                 signing_clock: Callable[[], float] | None = None) -> None:
+                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None) -> None:
         if n_boats < 1:
             raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
         if not (1 <= sysid_base and sysid_base + n_boats - 1 <= 254):
@@ -99,7 +103,8 @@ class SimFleet:
             keys = [k for k in (boat_keys.get(sysid), signing_key) if k is not None]
             core = VehicleCore(sysid, self.fleet.followers[i], origin, cfg,
                                boot_s=self.fleet.t_s, datagram=datagram, signing_keys=keys or None,
-                               sign_telemetry=sign_telemetry and bool(keys), signing_clock=signing_clock)
+                               sign_telemetry=sign_telemetry and bool(keys), signing_clock=signing_clock,
+                               utc_at_boot_s=utc_at_boot_s)
             self.fleet.followers[i] = core.guidance  # the fleet's loop now runs through the vehicle
             core.state = self._state(i)
             self.cores.append(core)

@@ -22,7 +22,12 @@ wrongly signed and replayed frames are dropped and counted (``rejected_unsigned`
 gives boat ``N`` its own key from ``DIR/N.key`` (accepted beside the fleet key when both are
 given; a boat without a file there keeps the fleet key). ``--sign-telemetry`` signs what the
 boats send too (the GCS accepts unsigned telemetry by default). Without a key the boats accept
-everything, as stock clients (MAVSDK, QGC without signing) expect.
+everything, as stock clients (MAVSDK, QGC without signing) expect. Timestamps are judged against
+the wall clock's UTC: ``--signing-max-lead S`` (default 10; ``none``: no bound) refuses a signed
+frame dated more than S seconds ahead (``rejected_future``), and ``--signing-window S`` (default
+10) is how old the first frame of a new stream (after a reboot, or after the GCS-loss failsafe
+forgot a stream that led the clock, ``signing_unlocks``) may be. Both are wall seconds, whatever
+``--speed``: the GCS signs with the wall clock too.
 """
 
 from __future__ import annotations
@@ -64,6 +69,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="per-boat keys: boat N uses DIR/N.key (besides the fleet key, if given)")
     parser.add_argument("--sign-telemetry", action="store_true",
                         help="boats also sign their telemetry (needs a key)")
+    parser.add_argument("--signing-max-lead", type=_lead_s, default=None, metavar="S",
+                        help="refuse signed frames dated more than S wall seconds ahead of the boat's clock "
+                             "(default 10; 'none': no bound)")
+    parser.add_argument("--signing-window", type=float, default=None, metavar="S",
+                        help="a new signed stream may start at most S wall seconds in the past (default 10)")
+
+
+_NO_BOUND = "none"
+
+
+def _lead_s(text: str) -> float | str:
+    """``--signing-max-lead``: seconds, or ``none`` (kept as the marker, resolved in :func:`run`)."""
+    if text.strip().lower() == _NO_BOUND:
+        return _NO_BOUND
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: seconds, or 'none'") from None
+
+
+def _signing_config(args: argparse.Namespace) -> dict:
+    """The VehicleConfig fields the signing options set; unset options keep VehicleConfig's defaults."""
+    fields = {}
+    if args.signing_max_lead is not None:
+        fields["signing_max_lead_s"] = None if args.signing_max_lead == _NO_BOUND else args.signing_max_lead
+    if args.signing_window is not None:
+        fields["signing_window_s"] = args.signing_window
+    return fields
 
 
 def _origin(text: str):
@@ -130,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         # seconds, so they are stretched by the speed factor to stay at 1.5 wall seconds.
         fleet_key, boat_keys = _keys(args)
         config = VehicleConfig(baud=args.baud, standard_only=args.standard_only,
-                               mission_item_timeout_s=1.5 * max(1.0, args.speed))
+                               mission_item_timeout_s=1.5 * max(1.0, args.speed), **_signing_config(args))
         sim = SimFleet(args.boats, origin, mission=mission, sysid_base=args.sysid_base, seed=args.seed,
                        config=config, guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
                        datagram=not args.gcs.startswith("serial"), signing_key=fleet_key,

@@ -1,6 +1,12 @@
-"""The SITL boat with a signing key: only signed, fresh uplink takes effect; rejections counted."""
+"""The SITL boat with a signing key: only signed, fresh uplink takes effect; rejections counted.
+
+The boat's clock in the timestamp tests is its simulated UTC (``utc_at_boot_s`` plus simulated
+time), and the GCS signs on the same clock, so nothing here waits for the wall clock.
+"""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -43,8 +49,8 @@ def _state_changing(sysid: int = 1) -> list:
 
 
 class Boat:
-    def __init__(self, **signing) -> None:
-        self.sim = SimFleet(1, ORIGIN, config=CFG, guidance=GuidanceParams(gcs_timeout_s=5.0), seed=3, **signing)
+    def __init__(self, config: VehicleConfig = CFG, **signing) -> None:
+        self.sim = SimFleet(1, ORIGIN, config=config, guidance=GuidanceParams(gcs_timeout_s=5.0), seed=3, **signing)
         self.core = self.sim.cores[0]
         self.t = 0.0
         self.out: list[bytes] = []
@@ -158,3 +164,180 @@ def test_signed_telemetry_verifies_with_the_boats_key() -> None:
 
     with pytest.raises(SimulatorParameterError, match="sign_telemetry"):
         VehicleCore(1, SimFleet(1, ORIGIN).fleet.followers[0], ORIGIN, sign_telemetry=True)
+
+
+# -- timestamps against the boat's clock ------------------------------------------------------
+EPOCH = 1_800_000_000.0  # Unix time (s) of the first boat's boot, 2027-01-15
+YEAR_S = 365 * 86400.0
+HB = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+
+
+def _set_mode(mode: RoverMode) -> mav.MAVLink_command_long_message:
+    return mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                            int(mode), 0, 0, 0, 0, 0)
+
+
+def _arm(on: bool) -> mav.MAVLink_command_long_message:
+    return mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, float(on), 0, 0, 0, 0, 0, 0)
+
+
+def _signer(utc, lead_s: float = 0.0, key: bytes = FLEET) -> Encoder:
+    """The GCS's stream (255, 190, link 0), signed on ``utc() + lead_s``."""
+    return Encoder(255, 190, signing_key=key, clock=lambda: utc() + lead_s)
+
+
+def _acks(b: Boat, command: int) -> list[int]:
+    parser = FrameParser(datagram=True)
+    return [e.message.result for raw in b.out for e in parser.feed(raw)
+            if isinstance(e, Frame) and e.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and e.message.command == command]
+
+
+def _beat(b: Boat, enc: Encoder, seconds: float) -> None:
+    """The GCS's 1 Hz heartbeat for ``seconds`` of simulated time."""
+    for _ in range(int(round(seconds))):
+        b.feed([enc.encode(HB)])
+        b.run(1.0)
+
+
+def test_a_key_holder_a_year_ahead_is_refused_and_the_gcs_keeps_control() -> None:
+    b = Boat(signing_key=FLEET, utc_at_boot_s=EPOCH)
+    gcs = _signer(lambda: EPOCH + b.t)
+    _beat(b, gcs, 2)
+    b.feed([gcs.encode(_arm(True))])
+    b.run(0.5)
+    assert b.core.guidance.armed
+    # One frame of the GCS's own stream, from a key holder whose clock is a year ahead: had it
+    # been taken, every genuine frame for a year would be a replay.
+    rogue = _signer(lambda: EPOCH + b.t, lead_s=YEAR_S)
+    b.feed([rogue.encode(_set_mode(RoverMode.HOLD)), rogue.encode(_arm(False))])
+    # Just beyond the bound is refused too; the bound is the boat's clock, not the sender's.
+    b.feed([_signer(lambda: EPOCH + b.t, lead_s=CFG.signing_max_lead_s + 0.01).encode(_arm(False))])
+    b.run(0.2)
+    st = b.core.stats
+    assert st["rejected_future"] == 3 and b.core.verifier.counts["future"] == 3
+    assert b.core.guidance.armed and b.core.guidance.mode is RoverMode.HOLD
+    _beat(b, gcs, 3)
+    b.feed([gcs.encode(_set_mode(RoverMode.GUIDED))])
+    b.run(0.5)
+    assert b.core.guidance.mode is RoverMode.GUIDED and b.core.guidance.armed
+    assert _acks(b, mav.MAV_CMD_DO_SET_MODE) == [mav.MAV_RESULT_ACCEPTED]
+    assert st["rejected_replay"] == 0 and st["frames_in"] == 2 + 1 + 3 + 1
+    assert not b.core.follower.failsafe and st["signing_unlocks"] == 0
+
+
+@pytest.mark.parametrize("max_lead_s, lead_s", [(10.0, 9.5), (None, YEAR_S)])
+def test_a_locked_out_gcs_gets_back_in_when_the_failsafe_fires(max_lead_s, lead_s) -> None:
+    # Within the bound (or with no bound) a key holder's frame is taken and the genuine stream
+    # is locked until the clock passes it; the GCS-loss failsafe (5 s) lets the GCS back in.
+    cfg = replace(CFG, signing_max_lead_s=max_lead_s)
+    b = Boat(cfg, signing_key=FLEET, utc_at_boot_s=EPOCH)
+    gcs = _signer(lambda: EPOCH + b.t)
+    _beat(b, gcs, 2)
+    recorded = gcs.encode(_arm(True))  # a genuine frame an eavesdropper keeps, never delivered
+    b.feed([_signer(lambda: EPOCH + b.t, lead_s=lead_s).encode(HB)])
+    locked_at = b.t
+    st = b.core.stats
+    refused = 0
+    while not b.core.follower.failsafe:
+        b.feed([gcs.encode(HB)])
+        b.feed([gcs.encode(_arm(True))])
+        refused += 2
+        b.run(1.0)
+    assert st["rejected_replay"] == refused and not b.core.guidance.armed
+    assert st["signing_unlocks"] == 1
+    assert b.t - locked_at == pytest.approx(6.0)  # the failsafe's 5 s, seen on the next 1 s beat
+    _beat(b, gcs, 1)
+    assert not b.core.follower.failsafe
+    b.feed([gcs.encode(_set_mode(RoverMode.GUIDED))])
+    b.run(0.5)
+    assert b.core.guidance.mode is RoverMode.GUIDED
+    assert _acks(b, mav.MAV_CMD_DO_SET_MODE) == [mav.MAV_RESULT_ACCEPTED]
+    # The new stream is the GCS's again: what was recorded before the lock-out stays refused.
+    b.feed([recorded])
+    b.run(0.2)
+    assert not b.core.guidance.armed and st["rejected_replay"] == refused + 1
+    parser = FrameParser(datagram=True)
+    texts = [e.message.text for raw in b.out for e in parser.feed(raw)
+             if isinstance(e, Frame) and e.msgid == mav.MAVLINK_MSG_ID_STATUSTEXT]
+    assert "signing: unlocked sysid 255" in texts
+
+
+def test_a_quiet_gcs_is_not_forgotten_by_the_failsafe() -> None:
+    # No lock-out (the stream is behind the clock): the failsafe forgets nothing, so a frame the
+    # GCS sent before it went quiet cannot be replayed once it has gone.
+    b = Boat(signing_key=FLEET, utc_at_boot_s=EPOCH)
+    gcs = _signer(lambda: EPOCH + b.t)
+    _beat(b, gcs, 1)
+    arm = gcs.encode(_arm(True))
+    b.feed([arm])
+    b.feed([gcs.encode(_arm(False))])
+    b.run(6.5)
+    assert b.core.follower.failsafe and b.core.stats["signing_unlocks"] == 0
+    b.feed([arm])
+    b.run(0.2)
+    assert not b.core.guidance.armed and b.core.stats["rejected_replay"] == 1
+
+
+@pytest.mark.parametrize("clock", ["utc_at_boot_s", "signing_clock"])
+def test_a_rebooted_boat_refuses_replays_of_its_previous_boot(clock) -> None:
+    # The boat's UTC runs on through the reboot (GNSS): boot 1 at EPOCH, boot 2 at EPOCH + 75.
+    boot2_s = 75.0
+
+    def boat(boot_utc: float) -> Boat:
+        if clock == "utc_at_boot_s":
+            return Boat(signing_key=FLEET, utc_at_boot_s=boot_utc)
+        box: list[Boat] = []
+        b = Boat(signing_key=FLEET, signing_clock=lambda: boot_utc + box[0].t)
+        box.append(b)
+        return b
+
+    first = boat(EPOCH)
+    gcs = _signer(lambda: EPOCH + first.t)
+    _beat(first, gcs, 14)
+    old_arm = gcs.encode(_arm(True))  # at EPOCH + 14: 61 s before boot 2
+    first.feed([old_arm])
+    first.run(1.0)
+    _beat(first, gcs, 49)  # the stream goes on to EPOCH + 64
+    late_mode = gcs.encode(_set_mode(RoverMode.GUIDED))  # the previous boot's last command
+    first.feed([late_mode])
+    first.run(0.5)
+    assert first.core.guidance.armed and first.core.guidance.mode is RoverMode.GUIDED
+    assert first.core.stats["rejected_replay"] == 0
+
+    second = boat(EPOCH + boot2_s)  # a new VehicleCore, same key, the clock runs on
+    second.run(0.2)
+    assert second.core.verifier.streams == {}
+    second.feed([old_arm, late_mode])  # recorded 61 s and 11 s before this boot
+    second.run(0.5)
+    st = second.core.stats
+    assert st["rejected_replay"] == 2 and st["frames_in"] == 0
+    assert not second.core.guidance.armed and second.core.guidance.mode is RoverMode.HOLD
+    # The genuine GCS, signing on the same UTC, starts a new stream at once.
+    gcs2 = _signer(lambda: EPOCH + boot2_s + second.t)
+    second.feed([gcs2.encode(_arm(True))])
+    second.run(0.5)
+    assert second.core.guidance.armed and st["frames_in"] == 1
+
+
+def test_with_pymavlinks_60_s_window_a_reboot_still_refuses_a_frame_61_s_old() -> None:
+    b = Boat(replace(CFG, signing_window_s=60.0), signing_key=FLEET, utc_at_boot_s=EPOCH + 61.0)
+    old = Encoder(255, 190, signing_key=FLEET, clock=lambda: EPOCH)
+    b.feed([old.encode(_arm(True))])
+    assert b.core.stats["rejected_replay"] == 1 and not b.core.guidance.armed
+    recent = Encoder(255, 191, signing_key=FLEET, clock=lambda: EPOCH + 2.0)  # 59 s old: inside
+    b.feed([recent.encode(_arm(True))])
+    assert b.core.guidance.armed
+
+
+def test_signing_settings_are_checked() -> None:
+    with pytest.raises(SimulatorParameterError, match="signing_max_lead_s"):
+        VehicleConfig(signing_max_lead_s=-1.0)
+    with pytest.raises(SimulatorParameterError, match="signing_window_s"):
+        VehicleConfig(signing_window_s=float("nan"))
+    with pytest.raises(SimulatorParameterError, match="one clock"):
+        SimFleet(1, ORIGIN, signing_key=FLEET, signing_clock=lambda: EPOCH, utc_at_boot_s=EPOCH)
+    # Without a clock the verifier is pymavlink's: 60 s from the newest, no lead bound.
+    v = SimFleet(1, ORIGIN, signing_key=FLEET).cores[0].verifier
+    assert v.clock is None and v.lead_ticks is None and v.window_ticks == 60 * 100_000
+    v = SimFleet(1, ORIGIN, signing_key=FLEET, utc_at_boot_s=EPOCH).cores[0].verifier
+    assert v.lead_ticks == 10 * 100_000 and v.window_ticks == 10 * 100_000
