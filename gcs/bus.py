@@ -9,7 +9,10 @@ served by queryables, so a console that joins late gets the whole fleet with one
 ``get``. A liveliness token per vessel (``.../alive``) tells consoles which vessels the GCS
 considers present. Operator commands arrive as queries on ``oceano/<fleet>/command`` and
 are answered with a JSON envelope ``{"ok": true, "result": {...}}`` or ``{"ok": false,
-"error": {"type": ..., "message": ...}}``; :func:`send_command` is the client side.
+"error": {"type": ..., "message": ...}}``; :func:`send_command` is the client side. A
+command payload over :data:`MAX_COMMAND_BYTES` or nested deeper than :data:`MAX_COMMAND_DEPTH`
+is refused before it is parsed. With a users file, the access control of
+:meth:`BusConfig.access_control` keeps each account to its role (GCS, operator, reader).
 
 Threading: zenoh runs queryable callbacks (and so the command handler) on its own threads,
 never on the caller's asyncio loop. :func:`asyncio_handler` turns a coroutine function into
@@ -466,12 +469,12 @@ class BusConfig:
             {"id": "command-reply", "permission": "allow", "flows": ["egress"],
              "messages": ["reply", "declare_queryable"], "key_exprs": commands},
         ]
-        # zenoh refuses a subject without any name; "-" cannot log in (read_users_file
-        # would not accept an empty password), so an empty role stays empty.
+        # zenoh refuses a subject without any name; no account of a users file can be
+        # called ":nobody" (its name ends at the first colon), so an empty role stays empty.
         subjects = [
             {"id": "gcs", "usernames": list(gcs)},
-            {"id": "operators", "usernames": list(self.operators) or ["-"]},
-            {"id": "readers", "usernames": readers or ["-"]},
+            {"id": "operators", "usernames": list(self.operators) or [":nobody"]},
+            {"id": "readers", "usernames": readers or [":nobody"]},
         ]
         policies = [
             {"rules": ["gcs"], "subjects": ["gcs"]},

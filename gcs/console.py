@@ -6,13 +6,17 @@ wall clock in; :meth:`FleetView.render` turns the latest state, link and path of
 vessel into a fixed-width table. Payloads of an unknown schema (another version, another
 kind), keys outside the fleet's key space and non-object payloads are counted and ignored,
 so a newer GCS never crashes an older console. The fields read are listed in
-:mod:`gcs.bus`.
+:mod:`gcs.bus`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
+vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*/alive``)
+so the table can say which fleets are there: a console started with the wrong ``--fleet``
+says so instead of showing an empty table.
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,6 +65,21 @@ def _fmt(value: float | None, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
+def fleets_on_bus(keys: Iterable[str]) -> dict[str, int]:
+    """How many vessels each fleet has among vessel keys of any fleet, by fleet name.
+
+    ``keys`` are e.g. the liveliness tokens ``oceano/<fleet>/vessel/<vessel>/alive`` that a
+    sweep of ``oceano/*/vessel/*/alive`` returns; a vessel counts once whatever its kinds,
+    and keys outside the key space are skipped.
+    """
+    vessels: dict[str, set[int]] = {}
+    for key in keys:
+        parsed = parse_vessel_key(key)
+        if parsed is not None:
+            vessels.setdefault(parsed[0], set()).add(parsed[1])
+    return {fleet: len(vessels[fleet]) for fleet in sorted(vessels)}
+
+
 class FleetView:
     """Latest state, path, link and presence of every vessel of one fleet.
 
@@ -83,6 +102,8 @@ class FleetView:
         self.applied = 0
         #: Set by :meth:`presence_synced` once the caller has the full set of tokens.
         self.presence_known = False
+        #: Vessels per other fleet on the bus (:meth:`saw_fleets`); None until asked.
+        self.other_fleets: dict[str, int] | None = None
 
     def _vessel(self, vid: int) -> VesselView:
         view = self.vessels.get(vid)
@@ -143,6 +164,29 @@ class FleetView:
         the GCS is gone), rather than ``-`` (presence not known yet).
         """
         self.presence_known = True
+
+    def saw_fleets(self, keys: Iterable[str]) -> str | None:
+        """Learn which fleets are on the bus from their vessel keys (see :func:`fleets_on_bus`).
+
+        Returns :meth:`hint`, the line to show while this fleet has no vessel.
+        """
+        counts = fleets_on_bus(keys)
+        counts.pop(self.fleet, None)
+        self.other_fleets = counts
+        return self.hint()
+
+    def hint(self) -> str | None:
+        """``no vessel of fleet 'default'; fleets on the bus: limfjord (3 vessels)``.
+
+        None while this fleet has a vessel, or before :meth:`saw_fleets`.
+        """
+        if self.vessels or self.other_fleets is None:
+            return None
+        if not self.other_fleets:
+            return f"no vessel of fleet {self.fleet!r}, and no other fleet visible on the bus"
+        fleets = ", ".join(f"{name} ({n} vessel{'s' if n != 1 else ''})"
+                           for name, n in self.other_fleets.items())
+        return f"no vessel of fleet {self.fleet!r}; fleets on the bus: {fleets}"
 
     @property
     def unknown_schema(self) -> int:
@@ -234,6 +278,9 @@ class FleetView:
             line(tuple(title for title, _ in _COLUMNS)),
         ]
         lines += [line(self.row(self.vessels[k], now_s)) for k in sorted(self.vessels)]
+        hint = self.hint()
+        if hint is not None:
+            lines.append(hint)
         if self.ignored:
             parts = ", ".join(f"{reason} {n}" for reason, n in sorted(self.ignored.items()))
             lines.append(f"ignored: {parts}")

@@ -26,8 +26,10 @@ def add_client_arguments(parser: argparse.ArgumentParser) -> None:
 
 def client_config(args: argparse.Namespace, connect_timeout_s: float):
     """The :class:`gcs.bus.BusConfig` of these options; raises :class:`gcs.bus.BusError`."""
-    from gcs.bus import BusConfig, read_credentials
+    from gcs.bus import BusConfig, check_endpoint, read_credentials
 
+    for endpoint in args.connect or ():
+        check_endpoint(endpoint, "--connect")  # the message names the option, not the field
     credentials = read_credentials(args.user, args.password_file) if args.user else None
     return BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet, credentials=credentials,
                             connect_timeout_s=connect_timeout_s, overrides=tuple(args.cfg),

@@ -12,7 +12,11 @@ compact JSON object per received payload instead, flushed line by line::
 
 ``via`` is ``get`` (initial or re-query reply), ``sub`` (a put) or ``liveliness`` (one
 line per presence change, with ``alive`` instead of ``payload``). If the router goes away the client keeps retrying; when it
-is back, the console re-queries, so paths put while it was away are not missed. Zenoh's own
+is back, the console re-queries, so paths put while it was away are not missed. While the
+fleet has no vessel (after the initial query with ``--once``, else after ``--wait`` seconds
+and again every ``--wait``), the console sweeps the liveliness tokens of every fleet and says
+which fleets are on the bus: ``no vessel of fleet 'default'; fleets on the bus: limfjord (3
+vessels)`` (under the table; on stderr with ``--json``). Zenoh's own
 logs stay off unless ``--zenoh-log LEVEL`` is given (they go to stdout, RUST_LOG wins).
 """
 
@@ -55,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
 
     import zenoh
 
-    from gcs.bus import KINDS, BusError, fleet_prefix
+    from gcs.bus import ALIVE, KEY_ROOT, KINDS, BusError, fleet_prefix, zenoh_reason
     from gcs.console import FleetView
 
     if args.zenoh_log:
@@ -79,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
             events.put((what, reply))
         if what == "alive":
             events.put(("synced", None))
+        elif what == "fleet":
+            events.put(("fleets", None))
         with pending_lock:
             pending["n"] -= 1
         events.put(("done", None))
@@ -101,6 +107,17 @@ def run(args: argparse.Namespace) -> int:
             pending["n"] += 1
         start_drain(session.liveliness().get(f"{prefix}/vessel/*/alive",
                                              timeout=max(0.1, args.wait)), "alive")
+
+    fleet_keys: list[str] = []
+    sweep = {"running": False, "shown": None}
+
+    def ask_fleets(session: zenoh.Session) -> None:
+        # Which fleets are on the bus: the tokens of every fleet (no payloads to carry).
+        sweep["running"] = True
+        with pending_lock:
+            pending["n"] += 1
+        start_drain(session.liveliness().get(f"{KEY_ROOT}/*/vessel/*/{ALIVE}",
+                                             timeout=max(0.1, args.wait)), "fleet")
 
     def emit(record: dict) -> None:
         sys.stdout.write(json.dumps(record, separators=(",", ":")) + "\n")
@@ -141,6 +158,15 @@ def run(args: argparse.Namespace) -> int:
             on_alive(str(obj.ok.key_expr), True, now_s)
         elif what == "synced":
             view.presence_synced()
+        elif what == "fleet" and obj.ok is not None:
+            fleet_keys.append(str(obj.ok.key_expr))
+        elif what == "fleets":
+            hint = view.saw_fleets(fleet_keys)
+            fleet_keys.clear()
+            sweep["running"] = False
+            if args.json and hint is not None and hint != sweep["shown"]:
+                print(f"oceano console: {hint}", file=sys.stderr, flush=True)
+            sweep["shown"] = hint
         elif what == "matching":
             kind, now_matching = obj
             if now_matching and not matching[kind]:
@@ -171,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             session = zenoh.open(conf)
         except Exception as exc:
-            print(f"oceano console: cannot connect to {list(config.connect)}: {exc}",
+            print(f"oceano console: cannot connect to {list(config.connect)}: {zenoh_reason(exc)}",
                   file=sys.stderr)
             return 2
         with session:
@@ -194,13 +220,22 @@ def run(args: argparse.Namespace) -> int:
             start = time.monotonic()
             deadline = None if args.duration is None else start + args.duration
             next_draw = start + args.refresh
+            sweep_every = max(args.wait, 0.5)
+            next_sweep = None if args.once else start + sweep_every
             while True:
                 now = time.monotonic()
                 if deadline is not None and now >= deadline:
                     break
                 if args.once and pending["n"] <= 0 and events.empty():
-                    break
-                wake = [t for t in (deadline, None if args.json else next_draw) if t is not None]
+                    if view.vessels or view.other_fleets is not None:
+                        break
+                    ask_fleets(session)  # the fleet is empty: say which fleets there are
+                if next_sweep is not None and now >= next_sweep:
+                    if not view.vessels and not sweep["running"]:
+                        ask_fleets(session)
+                    next_sweep = now + sweep_every
+                wake = [t for t in (deadline, None if args.json else next_draw, next_sweep)
+                        if t is not None]
                 timeout = max(0.0, min(wake) - now) if wake else 0.5
                 try:
                     handle(events.get(timeout=timeout))

@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.bus import BusConfig, FleetBus
-from gcs.console import FleetView, compass_deg
+from gcs.console import FleetView, compass_deg, fleets_on_bus
 from tests.gcs.test_bus import free_endpoint
 
 WAIT_S = 15.0
@@ -127,6 +127,21 @@ def test_mission_progress_from_flat_fields_or_the_path():
 
 
 # ------------------------------------------------------------------ processes
+
+
+def test_an_empty_fleet_says_which_fleets_are_on_the_bus():
+    keys = ["oceano/limfjord/vessel/1/alive", "oceano/limfjord/vessel/2/alive",
+            "oceano/limfjord/vessel/2/state", "oceano/kattegat/vessel/2017/alive",
+            "oceano/default/vessel/x/alive", "elsewhere/a/b"]
+    assert fleets_on_bus(keys) == {"kattegat": 1, "limfjord": 2}
+    view = FleetView("default")
+    assert view.hint() is None  # not asked yet
+    hint = view.saw_fleets(keys)
+    assert hint == "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (2 vessels)"
+    assert view.render(0.0).splitlines()[-1] == hint
+    assert FleetView("x").saw_fleets([]) == "no vessel of fleet 'x', and no other fleet visible on the bus"
+    view.apply("oceano/default/vessel/4/state", _state(4), 1.0)
+    assert view.hint() is None and hint not in view.render(1.0)
 
 
 def _oceano(*args: str) -> list[str]:
@@ -286,6 +301,66 @@ def test_console_without_a_router_exits_2():
         capture_output=True, text=True, timeout=WAIT_S)
     assert out.returncode == 2
     assert "cannot connect" in out.stderr
+
+
+def test_console_with_an_endpoint_without_protocol_says_the_expected_form():
+    out = subprocess.run(_oceano("console", "--connect", "127.0.0.1:7447", "--once"),
+                         capture_output=True, text=True, timeout=WAIT_S)
+    assert out.returncode == 2
+    assert out.stderr == ("oceano console: --connect '127.0.0.1:7447': no protocol; "
+                          "a Zenoh endpoint is PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447\n")
+
+
+def test_console_with_a_bad_cfg_value_says_so_in_one_line_without_rust_paths():
+    out = subprocess.run(_oceano("console", "--connect", free_endpoint(), "--cfg", "mode:peer", "--once"),
+                         capture_output=True, text=True, timeout=WAIT_S)
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1 and ".rs" not in out.stderr and "Json5Err" not in out.stderr
+    assert "mode=peer: expected" in out.stderr
+
+
+def _other_fleets(endpoint: str):
+    """A GCS of fleet 'limfjord' (3 vessels) and a client GCS of 'kattegat' (1) on one router."""
+    limfjord = FleetBus(BusConfig(fleet="limfjord", listen=(endpoint,))).open()
+    kattegat = FleetBus(BusConfig.client((endpoint,), fleet="kattegat")).open()
+    for vessel in (1, 2, 3):
+        limfjord.declare_alive(vessel)
+        limfjord.put_state(vessel, _state(vessel))
+    kattegat.declare_alive(2017)
+    # the kattegat token has reached the router once a round trip through it is back
+    list(kattegat.session.get("oceano/kattegat/vessel/*/link", timeout=WAIT_S))
+    return limfjord, kattegat
+
+
+HINT = "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (3 vessels)"
+
+
+def test_console_once_of_an_absent_fleet_names_the_fleets_on_the_bus():
+    endpoint = free_endpoint()
+    limfjord, kattegat = _other_fleets(endpoint)
+    try:
+        out = subprocess.run(_oceano("console", "--connect", endpoint, "--once", "--wait", "2"),
+                             capture_output=True, text=True, timeout=WAIT_S)
+    finally:
+        kattegat.close()
+        limfjord.close()
+    assert out.returncode == 0, out.stderr
+    assert "0 vessel(s)" in out.stdout and HINT in out.stdout.splitlines()
+
+
+def test_console_json_of_an_absent_fleet_says_so_on_stderr_after_the_wait(proc_cleanup):
+    endpoint = free_endpoint()
+    limfjord, kattegat = _other_fleets(endpoint)
+    try:
+        out = subprocess.run(_oceano("console", "--connect", endpoint, "--json", "--wait", "0.5",
+                                     "--duration", "2"),
+                             capture_output=True, text=True, timeout=WAIT_S)
+    finally:
+        kattegat.close()
+        limfjord.close()
+    assert out.returncode == 0, out.stderr
+    assert out.stdout == ""  # nothing of fleet 'default'
+    assert out.stderr.splitlines().count(f"oceano console: {HINT}") == 1  # said once, not every sweep
 
 
 def test_command_cli_exit_codes_follow_the_reply():
