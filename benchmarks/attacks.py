@@ -1,0 +1,288 @@
+"""Hostile input at the trust boundary: parse cost per datagram, and the genuine boats under floods.
+
+    python benchmarks/attacks.py [parse] [flood] [--boats 5] [--before 3] [--during 5] [--after 3]
+
+``parse``: microseconds per 65 507-byte datagram (the largest UDP payload) for the shapes that
+cost a MAVLink parser most — random bytes, every byte a start marker (0xFD), a start marker
+with a header that passes the cheap checks (known id, longest length) every ten bytes, and
+valid frames back to back — for :class:`dialect.stream.FrameParser` in datagram mode and, as
+the named peer on the same bytes, pymavlink's own ``MAVLink.parse_buffer`` (robust parsing).
+
+``flood``: ``oceano gcs`` as its own process (no Zenoh; every published state to
+``--states-out``), ``--boats`` genuine boats sending OCEANO_SAMPLE at 5 Hz from this process,
+one datagram per sample, and an attacker process that floods the same UDP port from its own
+socket for ``--during`` seconds between ``--before`` and ``--after`` seconds of calm. Per
+attack: the genuine boats' published state rate before, during and after the flood, the
+ratio of the during-rate to the same phase of a run without attack (the peer), the samples
+lost, and the p99 of send-to-publication latency. Target: >= 95 % of the baseline rate during
+each flood and nothing lost after it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+# This file's directory would hide nothing here, but run as a script the repo root is needed.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import socket  # noqa: E402
+import subprocess  # noqa: E402
+import tempfile  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from dialect._generated import oceano as mav  # noqa: E402
+from dialect.messages import Valid, VesselSample  # noqa: E402
+from dialect.stream import _MAX_LEN, Encoder, FrameParser  # noqa: E402
+from gcs.demo import free_udp_port  # noqa: E402
+
+DATAGRAM = 65_507
+RATE_HZ = 5.0
+EPOCH_S = 10.0  # sample clocks start 10 s before the run (a first sample time > 0)
+
+
+# --------------------------------------------------------------------------------- shapes
+def shapes(n: int = DATAGRAM, seed: int = 0) -> dict[str, bytes]:
+    """The worst-case datagrams of ``n`` bytes, by name."""
+    rng = np.random.default_rng(seed)
+    msgid = max(_MAX_LEN, key=_MAX_LEN.get)  # the longest message: the most bytes per CRC
+    header = bytes([0xFD, _MAX_LEN[msgid], 0, 0, 0, 1, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16])
+    enc = Encoder(1, 1)
+    frame = enc.encode(VesselSample(1000, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL))
+    return {
+        "random bytes": rng.integers(0, 256, n, dtype=np.uint8).tobytes(),
+        "all 0xFD": b"\xFD" * n,
+        "0xFD + max-length header": (header * (n // len(header) + 1))[:n],
+        "valid frames back to back": frame * (n // len(frame)),
+    }
+
+
+def _best_us(fn, data: bytes, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn(data)
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e6
+
+
+def parse_section(repeat: int = 5) -> list[dict]:
+    def ours(data: bytes) -> None:
+        FrameParser(datagram=True).feed(data)
+
+    def unbounded(data: bytes) -> None:  # the parser before the per-datagram bound
+        FrameParser(datagram=True, max_rejects=sys.maxsize, max_frames=sys.maxsize).feed(data)
+
+    def pymavlink(data: bytes) -> list:
+        m = mav.MAVLink(None)
+        m.robust_parsing = True  # bad data comes back as MAVLink_bad_data instead of an exception
+        return m.parse_buffer(data) or []
+
+    rows = []
+    for name, data in shapes().items():
+        p = FrameParser(datagram=True)
+        events = p.feed(data)
+        peer_frames = sum(m.get_type() != "BAD_DATA" for m in pymavlink(data))
+        rows.append({"shape": name, "bytes": len(data), "events": len(events), "frames": p.stats.frames,
+                     "ours_us": _best_us(ours, data, repeat), "unbounded_us": _best_us(unbounded, data, 1),
+                     "pymavlink_us": _best_us(pymavlink, data, 1), "pymavlink_frames": peer_frames})
+    print(f"parse: one {DATAGRAM}-byte datagram per shape; ours = FrameParser(datagram=True) best of {repeat}, "
+          f"peer = pymavlink {mav.__name__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run")
+    print("unbounded = the same parser without the per-datagram bound (max_rejects, max_frames)")
+    head = (f"{'shape':<28} {'ours us':>8} {'events':>7} {'frames':>7} {'unbounded us':>12} "
+            f"{'pymavlink us':>12} {'its frames':>10} {'peer/ours':>9}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(f"{r['shape']:<28} {r['ours_us']:8.0f} {r['events']:7d} {r['frames']:7d} {r['unbounded_us']:12.0f} "
+              f"{r['pymavlink_us']:12.0f} {r['pymavlink_frames']:10d} {r['pymavlink_us'] / r['ours_us']:9.1f}")
+    return rows
+
+
+# ---------------------------------------------------------------------------------- floods
+ATTACKER = r"""
+import os, socket, sys, time
+kind, rate, seconds, port = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+sys.path.insert(0, sys.argv[5])
+from benchmarks.attacks import attack_datagrams
+datagrams = attack_datagrams(kind)
+s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
+dest = ("127.0.0.1", port)
+sent = errors = 0
+start = time.monotonic()
+end = start + seconds
+while (now := time.monotonic()) < end:
+    due = int((now - start) * rate) + 1
+    while sent < due:
+        try:
+            s.sendto(datagrams[sent % len(datagrams)], dest)
+        except OSError:
+            errors += 1
+        sent += 1
+    time.sleep(0.001)
+print(sent, errors, time.monotonic() - start)
+"""
+
+#: name -> (attack kind, datagrams per second)
+FLOODS = {
+    "none": (None, 0),
+    "random 1 KB x 10 k/s": ("random", 10_000),
+    "65 KB false markers x 200/s": ("markers", 200),
+    "valid HEARTBEATs x 10 k/s": ("valid", 10_000),
+    # ---- SPOOF / FAKE IDS (admission control in gcs/core.py) --------------------------------
+    # "8 fake ids": OCEANO_SAMPLE of system ids 100-107, refused when the GCS runs with a roster
+    # (--roster 1..boats, as every run here does); the genuine boats must not notice.
+    "8 fake ids x 10 k/s": ("fake8", 10_000),
+    # "spoof": frames in a genuine boat's name from another address. Unsigned, nothing at the
+    # boundary tells them apart; a fleet that signs refuses them (BadKind.UNSIGNED/BAD_SIGNATURE).
+    # Not run here: TODO once the core's spoof handling lands, add ("spoof", rate) with signed
+    # boats (--signing-key) and count the genuine states as here.
+}
+
+
+def attack_datagrams(kind: str) -> list[bytes]:
+    """A pool of attack datagrams of one kind (cycled through by the attacker)."""
+    rng = np.random.default_rng(1)
+    if kind == "random":
+        return [rng.integers(0, 256, 1024, dtype=np.uint8).tobytes() for _ in range(256)]
+    if kind == "markers":
+        return [shapes()["0xFD + max-length header"]]
+    if kind == "valid":
+        enc = Encoder(255, 190)
+        return [enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+                for _ in range(256)]
+    if kind == "fake8":
+        encs = [Encoder(100 + k, 1) for k in range(8)]
+        return [encs[i % 8].encode(VesselSample(1000 + i, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL))
+                for i in range(256)]
+    raise ValueError(f"attack kind {kind!r}")
+
+
+def _wait_started(pid: int, timeout_s: float = 60.0) -> None:
+    """Until the GCS has finished starting (imports, compiled kernels): its CPU goes idle."""
+    def cpu() -> float:
+        with open(f"/proc/{pid}/stat") as f:
+            parts = f.read().rsplit(")", 1)[1].split()
+        return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+
+    end = time.monotonic() + timeout_s
+    time.sleep(0.5)
+    while time.monotonic() < end:
+        before = cpu()
+        time.sleep(0.3)
+        if cpu() - before < 0.03:
+            return
+    raise SystemExit(f"the GCS (pid {pid}) was still busy starting after {timeout_s:g} s")
+
+
+def flood_run(name: str, kind: str | None, rate: float, *, boats: int, before_s: float, during_s: float,
+              after_s: float) -> dict:
+    port = free_udp_port()
+    out = Path(tempfile.gettempdir()) / f"oceano-attacks-{os.getpid()}.jsonl"
+    out.unlink(missing_ok=True)
+    roster = ",".join(str(s) for s in range(1, boats + 1))
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", "--link", f"udpin:127.0.0.1:{port}",
+                            "--no-zenoh", "--states-out", str(out), "--lost-after", "30", "--roster", roster],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    root = str(Path(__file__).resolve().parents[1])
+    attacker = None
+    try:
+        _wait_started(gcs.pid)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        encs = [Encoder(s, 1) for s in range(1, boats + 1)]
+        total_s = before_s + during_s + after_s
+        period = 1.0 / RATE_HZ
+        plan = []  # (offset_s, boat, time_boot_ms)
+        for k in range(int(total_s * RATE_HZ)):
+            for b in range(boats):
+                plan.append((k * period + b * period / boats, b, int(round((k * period + EPOCH_S) * 1000))))
+        sent_wall: dict[tuple[int, int], float] = {}
+        start = time.monotonic()
+        wall0 = time.time()
+        for offset_s, b, t_ms in plan:
+            if attacker is None and kind is not None and offset_s >= before_s:
+                attacker = subprocess.Popen([sys.executable, "-c", ATTACKER, kind, str(rate), str(during_s), str(port),
+                                             root], stdout=subprocess.PIPE, text=True)
+            delay = start + offset_s - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            x = 0.4 * t_ms / 1000
+            frame = encs[b].encode(VesselSample(t_ms, x, 5.0 * b, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL))
+            sent_wall[(b + 1, t_ms)] = time.time()
+            sock.sendto(frame, ("127.0.0.1", port))
+        attack = {"sent": 0}
+        if attacker is not None:
+            sent, errors, took = attacker.communicate(timeout=during_s + 30)[0].split()
+            attack = {"sent": int(sent), "errors": int(errors), "rate": int(sent) / float(took)}
+        time.sleep(2.0)
+    finally:
+        if attacker is not None and attacker.poll() is None:
+            attacker.kill()
+        gcs.terminate()
+        gcs.wait(15)
+    states = [json.loads(line) for line in out.read_text().splitlines()] if out.exists() else []
+    out.unlink(missing_ok=True)
+    states = [p for p in states if p.get("schema") == "oceano.state/1" and 1 <= p["sysid"] <= boats]
+    # Phases by publication time (wall_s, from the run's start): the rate the operators saw.
+    pub = np.array([p["wall_s"] - wall0 for p in states])
+    phases = {"before": (0.5, before_s), "during": (before_s, before_s + during_s),
+              "after": (before_s + during_s, before_s + during_s + after_s)}
+    rates = {k: float(((pub >= a) & (pub < b)).sum() / (b - a)) for k, (a, b) in phases.items()}
+    got = {(p["sysid"], round(p["t_s"] * 1000)) for p in states}
+    lat = [p["wall_s"] - sent_wall[key] for p in states if (key := (p["sysid"], round(p["t_s"] * 1000))) in sent_wall]
+    lost = {}
+    for k, (a, b) in phases.items():
+        keys = [key for key in sent_wall if a <= (key[1] / 1000 - EPOCH_S) < b]
+        lost[k] = sum(key not in got for key in keys)
+    return {"attack": name, "rates": rates, "lost": lost, "sent": len(sent_wall), "received": len(got & set(sent_wall)),
+            "p99_ms": float(np.percentile(lat, 99) * 1000) if lat else float("nan"), "attacker": attack}
+
+
+def flood_section(boats: int, before_s: float, during_s: float, after_s: float, only: list[str] | None) -> list[dict]:
+    rows = []
+    for name, (kind, rate) in FLOODS.items():
+        if only and name != "none" and not any(o in name for o in only):
+            continue
+        rows.append(flood_run(name, kind, rate, boats=boats, before_s=before_s, during_s=during_s, after_s=after_s))
+    base = rows[0]["rates"]
+    print(f"flood: {boats} boats x {RATE_HZ:g} Hz OCEANO_SAMPLE, one datagram each, {before_s:g} s calm, "
+          f"{during_s:g} s flood, {after_s:g} s calm; peer = the same run without attack")
+    head = (f"{'attack':<29} {'sent/s':>7} {'before/s':>8} {'during/s':>8} {'after/s':>7} {'during/peer':>11} "
+            f"{'lost b/d/a':>11} {'p99 ms':>7}")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        a = r["attacker"]
+        lost = r["lost"]
+        print(f"{r['attack']:<29} {a.get('rate', 0):7.0f} {r['rates']['before']:8.1f} {r['rates']['during']:8.1f} "
+              f"{r['rates']['after']:7.1f} {r['rates']['during'] / base['during']:11.0%} "
+              f"{lost['before']:>3}/{lost['during']:>3}/{lost['after']:>3} {r['p99_ms']:7.1f}")
+    ok = all(r["rates"]["during"] >= 0.95 * base["during"] and r["lost"]["after"] == 0 for r in rows)
+    print(f"target (>= 95 % of the peer's rate during every flood, nothing lost after): {'yes' if ok else 'NO'}")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sections", nargs="*", default=["parse", "flood"], help="parse, flood (default both)")
+    ap.add_argument("--boats", type=int, default=5)
+    ap.add_argument("--before", type=float, default=3.0)
+    ap.add_argument("--during", type=float, default=5.0)
+    ap.add_argument("--after", type=float, default=3.0)
+    ap.add_argument("--only", action="append", help="run only the floods whose name contains this")
+    args = ap.parse_args(argv)
+    if "parse" in args.sections:
+        parse_section()
+    if "flood" in args.sections:
+        flood_section(args.boats, args.before, args.during, args.after, args.only)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
