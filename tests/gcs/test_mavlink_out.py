@@ -1,0 +1,140 @@
+"""MAVLink out on ``udpin``: only peers that speak MAVLink are answered, a bounded number, not forever."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import time
+
+import pytest
+
+from dialect import messages as dm
+from dialect._generated import oceano as mav
+from dialect.budget import realistic_samples
+from dialect.stream import Encoder, Frame, FrameParser
+from gcs.config import GcsConfig, LinkConfig
+from gcs.demo import free_udp_port
+from gcs.mavlink_out import PeerAdmitted, PeerEvicted, PeerForgotten, PeerRefused, PeerTable
+from gcs.service import GcsService
+
+
+def _gcs_heartbeat(enc: Encoder | None = None) -> bytes:
+    enc = enc or Encoder(255, 190)
+    return enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+
+
+# ------------------------------------------------------------------------------ sans-IO
+def test_only_a_valid_frame_admits_a_peer() -> None:
+    t = PeerTable()
+    assert t.receive(("h", 1), b"\x00", 0.0) == [PeerRefused(("h", 1), "no valid MAVLink frame")]
+    assert t.receive(("h", 2), _gcs_heartbeat()[:-1], 0.0)[0].reason == "no valid MAVLink frame"  # CRC cut
+    assert t.receive(("h", 3), b"junk" + _gcs_heartbeat(), 0.0) == [PeerAdmitted(("h", 3))]
+    assert t.peers == [("h", 3)] and (t.stats.refused, t.stats.admitted) == (2, 1)
+    assert t.receive(("h", 3), b"\x00", 0.1) == []  # a known peer's odd datagram changes nothing
+
+
+def test_a_silent_peer_is_forgotten_and_a_talking_one_is_kept() -> None:
+    t = PeerTable(silence_s=5.0)
+    hb = _gcs_heartbeat()
+    t.receive(("a", 1), hb, 0.0)
+    t.receive(("b", 1), hb, 0.0)
+    for k in range(1, 9):
+        t.receive(("a", 1), hb, float(k))  # a: every second
+        gone = t.expire(k + 0.5)
+        if k == 5:
+            assert gone == [PeerForgotten(("b", 1), 5.5)]
+        else:
+            assert gone == []
+    assert t.peers == [("a", 1)] and t.stats.forgotten == 1
+    t.receive(("a", 1), b"\x00", 9.0)  # garbage does not keep a peer alive
+    assert t.expire(13.0) == [PeerForgotten(("a", 1), 5.0)]
+
+
+def test_a_full_table_evicts_the_quietest_unless_all_are_active() -> None:
+    t = PeerTable(max_peers=3, silence_s=10.0, active_s=1.5)
+    hb = _gcs_heartbeat()
+    for port, at in ((1, 1.0), (2, 1.5), (3, 2.0)):
+        t.receive(("p", port), hb, at)
+    # All heard within 1.5 s at 2.4: the newcomer is refused, nobody is pushed out.
+    assert t.receive(("p", 4), hb, 2.4) == [PeerRefused(("p", 4), "3 active peers")]
+    # At 3.0 peer 1 has been silent 2 s: it makes room.
+    assert t.receive(("p", 4), hb, 3.0) == [PeerEvicted(("p", 1), 2.0), PeerAdmitted(("p", 4))]
+    assert sorted(t.peers) == [("p", 2), ("p", 3), ("p", 4)]
+    assert (t.stats.admitted, t.stats.refused, t.stats.evicted) == (4, 1, 1)
+
+
+def test_many_ports_with_valid_frames_never_hold_more_than_max_peers() -> None:
+    t = PeerTable(max_peers=16)
+    hb = _gcs_heartbeat()
+    for port in range(300):
+        t.receive(("x", port), hb, port * 0.01)
+    assert len(t) == 16
+    assert t.stats.admitted + t.stats.refused == 300
+
+
+def test_max_peers_must_be_positive() -> None:
+    with pytest.raises(ValueError, match="max_peers"):
+        PeerTable(max_peers=0)
+
+
+# ------------------------------------------------------------------------- real sockets
+def test_udpin_answers_a_ground_station_only_and_stops_after_silence() -> None:
+    offset = [0.0]  # the service's clock runs on, plus what the test skips
+
+    def clock() -> float:
+        return time.monotonic() + offset[0]
+
+    out_port = free_udp_port()
+    cfg = GcsConfig(fleet="t", links=(LinkConfig("udpin:127.0.0.1:0"),), mavlink_out=f"udpin:127.0.0.1:{out_port}")
+
+    def drain(s: socket.socket) -> list[bytes]:
+        got = []
+        while True:
+            try:
+                got.append(s.recv(2048))
+            except BlockingIOError:
+                return got
+
+    async def main():
+        stop = asyncio.Event()
+        service = GcsService(cfg, clock=clock)
+        task = asyncio.create_task(service.run(stop))
+        await service.ready.wait()
+        boat = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        enc = Encoder(7, 1)
+        samples = realistic_samples(10)
+        boat.sendto(enc.encode(dm.SampleBatch(tuple(samples[:5]))), service.local_address())
+        scanners = []
+        for _ in range(300):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            s.setblocking(False)
+            s.sendto(b"\x00", ("127.0.0.1", out_port))
+            scanners.append(s)
+        gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        gcs.bind(("127.0.0.1", 0))
+        gcs.setblocking(False)
+        await asyncio.sleep(1.2)  # two MAVLink-out periods and more
+        assert sum(len(drain(s)) for s in scanners) == 0
+        assert service._mav_out_peers.stats.refused == 300 and len(service._mav_out_peers) == 0
+
+        gcs.sendto(_gcs_heartbeat(), ("127.0.0.1", out_port))
+        await asyncio.sleep(1.2)
+        parser = FrameParser(datagram=True)
+        frames = [e for d in drain(gcs) for e in parser.feed(d) if isinstance(e, Frame)]
+        assert {f.sysid for f in frames} == {7}
+        assert "HEARTBEAT" in {f.message.msgname for f in frames}
+
+        offset[0] += 6.0  # silent past SILENCE_S: forgotten at the next period
+        await asyncio.sleep(0.7)
+        drain(gcs)  # what was on its way before
+        await asyncio.sleep(1.2)
+        assert drain(gcs) == []
+        assert service._mav_out_peers.stats.forgotten == 1 and len(service._mav_out_peers) == 0
+        assert sum(len(drain(s)) for s in scanners) == 0
+        stop.set()
+        await task
+        for s in scanners + [gcs, boat]:
+            s.close()
+
+    asyncio.run(main())
