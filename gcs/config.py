@@ -13,10 +13,23 @@ Example ``gcs.toml``::
     [[link]]                               # one or more MAVLink endpoints
     url = "udpin:0.0.0.0:14550"            # udpin / udpout / serial:/dev/ttyUSB0:57600
     kind = "oceano"                        # or "standard" (stock autopilots)
+    accept_unsigned = false                # with a key: take unsigned telemetry here too
     network = 0                            # a fleet of more than 254 boats: one network per radio
                                            # channel; vessel id = network * 1000 + system id
 
-    signing_key = "fleet.key"              # oceano keys create: every uplink frame is signed
+    signing_key = "fleet.key"              # oceano keys create: every uplink frame is signed,
+                                           # and telemetry must be signed (see [admission])
+    signing_key_dir = "keys"               # per-boat keys keys/<vessel id>.key
+    geofence = "water.geojson"             # operators' paths must stay inside (GeoJSON polygon)
+
+    [admission]                            # who gets a slot
+    roster = [1, 2, 3]                     # the fleet's vessel ids (empty: anyone authenticated)
+    retention_s = 600                      # a vessel silent this long leaves plan, bus and DB
+    max_lead_s = 10                        # how far a signed timestamp may lead our clock
+
+    [limits]                               # what an operator's assign may ask for
+    max_path_m = 50000
+    max_points = 50000
 
     [zenoh]
     mode = "router"                        # embedded router; or "peer" / "client"
@@ -47,7 +60,8 @@ Example ``gcs.toml``::
     offset_m = [0.0, 0.0]
     start = true
 
-Every error names the file and the key (:class:`ConfigError`), before anything starts.
+Every error names the file and the key (:class:`ConfigError`), before anything starts; an
+unknown key at any depth is an error (a typo never silently falls back to a default).
 """
 
 from __future__ import annotations
@@ -84,17 +98,21 @@ class LinkConfig:
     def from_arg(cls, text: str, kind: str = "oceano") -> "LinkConfig":
         """``URL`` or ``URL?network=N`` as the command line writes it; raises :class:`ConfigError`."""
         url, _, query = text.partition("?")
-        network = 0
-        if query:
-            key, _, value = query.partition("=")
-            if key != "network" or not value.isdigit() or not 0 <= int(value) <= MAX_NETWORK:
-                raise ConfigError(f"link {text!r}: expected URL?network=N with N in 0..{MAX_NETWORK}")
-            network = int(value)
+        network, unsigned = 0, False
+        for part in query.split("&") if query else ():
+            key, _, value = part.partition("=")
+            if key == "network" and value.isdigit() and 0 <= int(value) <= MAX_NETWORK:
+                network = int(value)
+            elif key == "accept_unsigned" and value in ("0", "1"):
+                unsigned = value == "1"
+            else:
+                raise ConfigError(f"link {text!r}: expected URL?network=N (N in 0..{MAX_NETWORK}) "
+                                  "and/or &accept_unsigned=0|1")
         try:
             parse_url(url)
         except LinkUrlError as exc:
             raise ConfigError(str(exc)) from exc
-        return cls(url, kind, network)
+        return cls(url, kind, network, unsigned)
 
 
 @dataclass(frozen=True)
@@ -160,6 +178,7 @@ class GcsConfig:
     #: A folder of per-boat keys, ``<vessel id>.key`` (the boats' layout): each boat's telemetry
     #: is verified with, and its uplink signed with, its own key (the fleet key for the others).
     signing_key_dir: str | None = None
+    geofence: str | None = None  # GeoJSON water polygon: operators' paths must stay inside
     #: With a state DB: start with an empty one when the file is empty, missing or not ours
     #: (without it such a file is an error).
     fresh_state: bool = False
@@ -169,7 +188,27 @@ class GcsConfig:
 
 
 _TOP_KEYS = {"fleet", "tlog", "origin", "link", "zenoh", "mavlink_out", "radio", "registry", "planner", "mission",
-             "states_out", "state_db", "signing_key"}
+             "states_out", "state_db", "signing_key", "signing_key_dir", "geofence", "fresh_state", "admission",
+             "limits"}
+_TABLE_KEYS = {
+    "origin": {"lat_deg", "lon_deg", "alt_m"},
+    "link": {"url", "kind", "network", "accept_unsigned"},
+    "zenoh": {"enabled", "mode", "listen", "connect", "users_file", "operators"},
+    "mavlink_out": {"url"},
+    "radio": {"baud", "rate_hz", "cycle_s", "uplink_reserve"},
+    "registry": {"lost_after_s"},
+    "planner": {"spacing_m", "window_points"},
+    "mission": {"vessel", "sysid", "file", "offset_m", "start"},
+    "admission": {"roster", "retention_s", "max_lead_s"},
+    "limits": {"max_path_m", "max_points"},
+}
+
+
+def _known(table: dict, name: str, where: str) -> None:
+    """Refuse a key the table does not have, naming the file, the table and the key."""
+    unknown = sorted(set(table) - _TABLE_KEYS[name])
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown} (known: {sorted(_TABLE_KEYS[name])})")
 
 
 def _get(table: dict, key: str, kinds: type | tuple[type, ...], where: str, default: Any = None,
@@ -218,9 +257,41 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         if not path.exists():
             raise ConfigError(f"{w}: signing_key = {doc['signing_key']!r}: no such file ({path})")
         kw["signing_key"] = str(path)
+    if "signing_key_dir" in doc:
+        path = _resolve(base, _get(doc, "signing_key_dir", str, w))
+        if not path.is_dir():
+            raise ConfigError(f"{w}: signing_key_dir = {doc['signing_key_dir']!r}: not a directory ({path})")
+        kw["signing_key_dir"] = str(path)
+    if "geofence" in doc:
+        path = _resolve(base, _get(doc, "geofence", str, w))
+        if not path.exists():
+            raise ConfigError(f"{w}: geofence = {doc['geofence']!r}: no such file ({path})")
+        kw["geofence"] = str(path)
+    if "fresh_state" in doc:
+        kw["fresh_state"] = _get(doc, "fresh_state", bool, w, False)
+    if "admission" in doc:
+        a = _get(doc, "admission", dict, w, allowed="a table")
+        aw = f"{w}: admission"
+        _known(a, "admission", aw)
+        roster = _get(a, "roster", list, aw, [])
+        try:
+            ids = tuple(check_vessel(v) for v in roster)
+        except VesselIdError as exc:
+            raise ConfigError(f"{aw}.roster = {roster!r}: expected vessel ids ({exc})") from None
+        kw["admission"] = AdmissionConfig(
+            ids, float(_get(a, "retention_s", (int, float), aw, 600.0, pos, "a positive number of seconds")),
+            float(_get(a, "max_lead_s", (int, float), aw, 10.0, lambda v: 0 <= v <= 3600, "0 to 3600 s")))
+    if "limits" in doc:
+        lim = _get(doc, "limits", dict, w, allowed="a table")
+        lw_ = f"{w}: limits"
+        _known(lim, "limits", lw_)
+        kw["limits"] = CommandLimits(
+            float(_get(lim, "max_path_m", (int, float), lw_, 50_000.0, lambda v: 0 < v <= 1e6, "0 to 1e6 m")),
+            _get(lim, "max_points", int, lw_, 50_000, lambda v: 1 <= v <= 1_000_000, "1 to 1 000 000"))
     if "origin" in doc:
         o = _get(doc, "origin", dict, w, allowed="a table")
         ow = f"{w}: origin"
+        _known(o, "origin", ow)
         lat = _get(o, "lat_deg", (int, float), ow, None, lambda v: -90 <= v <= 90, "latitude in [-90, 90]")
         lon = _get(o, "lon_deg", (int, float), ow, None, lambda v: -180 <= v <= 180, "longitude in [-180, 180]")
         if lat is None or lon is None:
@@ -233,6 +304,7 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
             lw = f"{w}: link[{i}]"
             if not isinstance(item, dict) or "url" not in item:
                 raise ConfigError(f"{lw}: needs url = \"udpin:HOST:PORT\" (or udpout:, serial:)")
+            _known(item, "link", lw)
             url = _get(item, "url", str, lw)
             try:
                 parse_url(url)
@@ -240,13 +312,14 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
                 raise ConfigError(f"{lw}.url: {exc}") from exc
             kind = _get(item, "kind", str, lw, "oceano", lambda k: k in ("oceano", "standard"), "oceano or standard")
             network = _get(item, "network", int, lw, 0, lambda v: 0 <= v <= MAX_NETWORK, f"0 to {MAX_NETWORK}")
-            out.append(LinkConfig(url, kind, network))
+            out.append(LinkConfig(url, kind, network, _get(item, "accept_unsigned", bool, lw, False)))
         if not out:
             raise ConfigError(f"{w}: link: at least one link is needed")
         kw["links"] = tuple(out)
     if "zenoh" in doc:
         z = _get(doc, "zenoh", dict, w, allowed="a table")
         zw = f"{w}: zenoh"
+        _known(z, "zenoh", zw)
         kw["zenoh"] = ZenohConfig(
             enabled=_get(z, "enabled", bool, zw, True),
             mode=_get(z, "mode", str, zw, "router", lambda m: m in ("router", "peer", "client"),
@@ -258,6 +331,7 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         )
     if "mavlink_out" in doc:
         m = _get(doc, "mavlink_out", dict, w, allowed="a table with url")
+        _known(m, "mavlink_out", f"{w}: mavlink_out")
         url = _get(m, "url", str, f"{w}: mavlink_out")
         try:
             parse_url(url)
@@ -267,6 +341,7 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
     if "radio" in doc:
         r = _get(doc, "radio", dict, w, allowed="a table")
         rw = f"{w}: radio"
+        _known(r, "radio", rw)
         kw["baud"] = _get(r, "baud", int, rw, 9600, pos, "a positive integer")
         kw["rate_hz"] = float(_get(r, "rate_hz", (int, float), rw, 5.0, pos, "a positive number"))
         kw["cycle_s"] = float(_get(r, "cycle_s", (int, float), rw, 1.0, pos, "a positive number"))
@@ -274,11 +349,13 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
                                           "a fraction in [0, 1)"))
     if "registry" in doc:
         r = _get(doc, "registry", dict, w, allowed="a table")
+        _known(r, "registry", f"{w}: registry")
         kw["lost_after_s"] = float(_get(r, "lost_after_s", (int, float), f"{w}: registry", 3.0, pos,
                                         "a positive number of seconds"))
     if "planner" in doc:
         r = _get(doc, "planner", dict, w, allowed="a table")
         pw = f"{w}: planner"
+        _known(r, "planner", pw)
         kw["spacing_m"] = float(_get(r, "spacing_m", (int, float), pw, 2.0, pos, "a positive distance"))
         kw["window_points"] = _get(r, "window_points", int, pw, 20, lambda v: 1 <= v <= 40, "1 to 40")
     if "mission" in doc:
@@ -288,6 +365,7 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
             mw = f"{w}: mission[{i}]"
             if not isinstance(item, dict):
                 raise ConfigError(f"{mw}: expected a table")
+            _known(item, "mission", mw)
             sysid = _get(item, "sysid", int, mw, None, lambda v: 1 <= v <= 254, "a system id in [1, 254]")
             vid = _get(item, "vessel", int, mw, sysid)
             try:
@@ -312,5 +390,5 @@ def _resolve(base: Path | None, value: str) -> Path:
     return p if p.is_absolute() or base is None else base / p
 
 
-__all__ = ["ConfigError", "GcsConfig", "LinkConfig", "MissionConfig", "ZenohConfig", "config_from_dict",
+__all__ = ["AdmissionConfig", "CommandLimits", "ConfigError", "GcsConfig", "LinkConfig", "MissionConfig", "ZenohConfig", "config_from_dict",
            "load_config"]

@@ -23,7 +23,7 @@ from __future__ import annotations
 import functools
 import heapq
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -31,15 +31,16 @@ import numpy as np
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.errors import DialectError
-from dialect.stream import BadFrame, Encoder, Frame, FrameParser
+from dialect.signing import SignatureVerifier
+from dialect.stream import REJECTED_KINDS, BadFrame, BadKind, Encoder, Frame, FrameParser
 from planner import GeoOrigin, VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
 from ._display import display_rows
-from .errors import GcsError
+from .commands import MAX_OFFSET_M, CommandError, validate
 from .fusion import FusedState, Fusion
 from .linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
-from .registry import DuplicateSysid, Registry, VesselFound, VesselLost
+from .registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from .uplink import CommandUplink, PathUplink, UplinkTiming
 from .vessel_id import STRIDE, VesselIdError, describe, vessel_id
 
@@ -52,10 +53,11 @@ MODE_AUTO, MODE_HOLD = 10, 4
 SLOT_CHECK_PERIOD_S = 1.0
 REPLAN_MIN_INTERVAL_S = 0.25
 MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
-
-
-class CommandError(GcsError, ValueError):
-    """An operator command that cannot be carried out; says which and why."""
+#: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
+#: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
+LOST_CYCLES = 2.5
+#: The dialect codes positions within ±20 971.51 m of the origin: a planned point outside is refused.
+MAX_POSITION_M = 20_971.0
 
 
 # ------------------------------------------------------------------------------ actions
@@ -89,13 +91,20 @@ class Drive:
 
 
 @dataclass(frozen=True)
+class Forget:
+    """A vessel silent for the retention time: drop its bus keys and stored rows."""
+
+    vid: int
+
+
+@dataclass(frozen=True)
 class Notice:
     level: str  # "info" | "warning" | "error"
     text: str
     vid: int | None = None
 
 
-Action = Send | Publish | Alive | Notice | Drive
+Action = Send | Publish | Alive | Notice | Drive | Forget
 
 
 @dataclass(frozen=True)
@@ -124,6 +133,13 @@ class CoreConfig:
     standard_window_items: int = 8
     standard_refill_items: int = 2
     standard_every: int = 10  # a mission item every N sub-waypoints on a straight
+    #: Admission: the fleet's vessel ids (empty: anyone who passes the signature check).
+    roster: frozenset[int] = frozenset()
+    retention_s: float = 600.0  # a vessel silent this long is forgotten (plan, bus, state DB)
+    max_lead_s: float = 10.0  # how far a signed telemetry timestamp may lead the wall clock
+    max_path_m: float = 50_000.0  # an operator's path, at most (m)
+    max_points: int = 50_000  # sub-waypoints of one path, at most
+    geofence: object = None  # shapely (Multi)Polygon in the local frame: paths must stay inside
 
 
 @dataclass
@@ -160,6 +176,7 @@ class Vessel:
     bad_decode: int = 0
     last_boot_ms: int = -1
     signs: bool = False  # it signs its telemetry: its slot must hold the 13 signature bytes
+    authenticated: bool = False  # a frame of it passed the signature check: unsigned ones are refused
 
     @property
     def sysid(self) -> int:
@@ -179,15 +196,22 @@ class GcsCore:
     """Sans-IO GCS: see the module docstring."""
 
     def __init__(self, config: CoreConfig = CoreConfig(), fusion: Fusion | None = None,
-                 signing_key: bytes | None = None) -> None:
+                 signing_key: bytes | None = None, vessel_keys: Mapping[int, bytes] | None = None,
+                 wall: Callable[[], float] | None = None) -> None:
         self.config = config
-        self.registry = Registry(lost_after_s=config.lost_after_s)
+        self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
         self.fusion = fusion or Fusion()
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
-        # With a fleet key every uplink frame is signed (MAVLink 2 signing); boats with the key
-        # refuse anything unsigned, signed with another key, or replayed.
+        # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),
+        # boats with the key refuse anything unsigned, signed with another key, or replayed, and
+        # the GCS refuses the same of their telemetry (unless a link accepts unsigned frames).
+        # ``wall`` (Unix s) bounds how far a signed timestamp may lead and how old a new stream
+        # may start; without it (a simulated clock) only the order within a stream is checked.
         self._signing_key = signing_key
+        self._vessel_keys = dict(vessel_keys or {})
+        self._wall = wall
+        self._next_path_id = 1  # one counter for the fleet: a path id is never reused (gcs.store)
         self._encoders: dict[int, Encoder] = {}  # per network: each channel sees its own sequence
         self._link_network: dict[str, int] = {}
         # One radio channel per network, each with its own time-division plan and cycle.
@@ -204,14 +228,40 @@ class GcsCore:
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
         self._standard_seq: dict[int, int] = {}
-        self.stats = {"frames": 0, "bad_frames": 0, "samples": 0, "decode_errors": 0, "uplink_bytes": 0,
-                      "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0}
+        self.stats = {"frames": 0, "bad_frames": 0, "garbage_bytes": 0, "flood_bytes": 0, "samples": 0, "decode_errors": 0,
+                      "uplink_bytes": 0, "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0,
+                      "duplicate_frames": 0, "vessels_forgotten": 0, "commands": 0, "command_errors": 0}
+        #: Frames refused before they reached the fleet's picture, by reason: no signature, a
+        #: signature of no key we hold, a replay, a timestamp from the future, an unsigned frame
+        #: from a vessel that signs, an id outside the roster, system 0 or 255.
+        self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
+                        "not_in_roster": 0, "reserved_sysid": 0}
 
     # -------------------------------------------------------------------- links
-    def add_link(self, name: str, datagram: bool = True, network: int = 0) -> None:
-        """A MAVLink link; its system ids are those of ``network`` (see :mod:`gcs.vessel_id`)."""
-        self._parsers[name] = FrameParser(datagram=datagram)
+    def add_link(self, name: str, datagram: bool = True, network: int = 0, accept_unsigned: bool = False) -> None:
+        """A MAVLink link; its system ids are those of ``network`` (see :mod:`gcs.vessel_id`).
+
+        When the GCS holds keys, the link's frames must be signed by the fleet key or the
+        sending vessel's own key; ``accept_unsigned`` also takes unsigned frames (stock boats
+        without signing), but never from a vessel that has signed before.
+        """
+        self._parsers[name] = FrameParser(datagram=datagram, verifier=self._verifier(network, accept_unsigned))
         self._link_network[name] = network
+
+    def _verifier(self, network: int, accept_unsigned: bool) -> SignatureVerifier | None:
+        fleet = () if self._signing_key is None else (self._signing_key,)
+        keys: dict[int | None, tuple[bytes, ...]] = {None: fleet}
+        for vid, key in self._vessel_keys.items():
+            if vid // STRIDE == network:
+                keys[vid % STRIDE] = (key, *fleet)
+        if not any(keys.values()):
+            return None
+        return SignatureVerifier(keys, accept_unsigned=accept_unsigned, clock=self._wall,
+                                 max_lead_s=self.config.max_lead_s)
+
+    def verifying(self, link: str) -> bool:
+        """Whether ``link``'s frames are checked against keys."""
+        return self.parser(link).verifier is not None
 
     @property
     def plan(self) -> ChannelPlan | None:
@@ -221,9 +271,18 @@ class GcsCore:
     def _encoder(self, network: int) -> Encoder:
         enc = self._encoders.get(network)
         if enc is None:
-            enc = self._encoders[network] = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID,
-                                                    signing_key=self._signing_key)
+            key = self._signing_key
+            if key is None and self._vessel_keys:
+                key = next(iter(self._vessel_keys.values()))  # replaced per frame (key_for)
+            enc = self._encoders[network] = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID, signing_key=key)
         return enc
+
+    def key_for(self, vid: int) -> bytes | None:
+        """The key that signs frames for vessel ``vid``: its own, else the fleet's."""
+        return self._vessel_keys.get(vid, self._signing_key)
+
+    def _encode_for(self, v: Vessel, message) -> bytes:
+        return self._encoder(v.network).encode(message, key=self.key_for(v.vid))
 
     def parser(self, link: str) -> FrameParser:
         if link not in self._parsers:
@@ -236,13 +295,20 @@ class GcsCore:
         return self.handle(link, addr, self.parse(link, data), now_s) + self.flush()
 
     def parse(self, link: str, data: bytes) -> list[Frame]:
-        """The verified frames in ``data``; bad ones are counted (the service logs the good ones)."""
+        """The verified frames in ``data``; bad and refused ones are counted (the service logs
+        the good ones)."""
         frames = []
         for event in self.parser(link).feed(data):
-            if isinstance(event, BadFrame):
-                self.stats["bad_frames"] += event.kind.value != "garbage"
-            else:
+            if isinstance(event, Frame):
                 frames.append(event)
+            elif event.kind in REJECTED_KINDS:
+                self.refused[event.kind.value] += 1
+            elif event.kind is BadKind.GARBAGE:
+                self.stats["garbage_bytes"] += event.nbytes
+            else:
+                self.stats["bad_frames"] += 1
+                if event.kind is BadKind.FLOOD:  # the rest of a datagram past the parser's work bound
+                    self.stats["flood_bytes"] += event.nbytes
         return frames
 
     def handle(self, link: str, addr: object, frames: list[Frame], now_s: float) -> list[Action]:
@@ -313,6 +379,9 @@ class GcsCore:
             vid = vessel_id(network, sysid)
         except VesselIdError as exc:
             raise CommandError(str(exc)) from None
+        if self.config.roster and vid not in self.config.roster:
+            self.refused["not_in_roster"] += 1
+            return []
         actions: list[Action] = []
         seq = self._standard_seq.get(vid, -1) + 1
         self._standard_seq[vid] = seq
@@ -336,21 +405,46 @@ class GcsCore:
             self._pending.setdefault(vid, []).extend(samples)
         return actions + self._due_replans()  # stock vessels come one at a time: plan now
 
-    def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
+    def _admit(self, link: str, f: Frame) -> int | None:
+        """The vessel id of a verified frame, or None (counted) when it may not join the fleet.
+
+        Before the registry sees it: a refused frame gets no slot, no state, no stored row, and
+        does not move the address the vessel's uplink goes to.
+        """
         if f.sysid == dm.GCS_SYSTEM_ID or f.sysid == 0:
-            return  # our own beacon echoed, or another GCS
+            self.refused["reserved_sysid"] += 1  # our own beacon echoed, another GCS, a broadcast id
+            return None
+        vid = self._link_network.get(link, 0) * STRIDE + f.sysid  # system ids 1..254 here
+        roster = self.config.roster
+        if roster and vid not in roster:
+            self.refused["not_in_roster"] += 1
+            return None
+        if not f.authenticated:
+            v = self.vessels.get(vid)
+            if v is not None and v.authenticated:
+                # it signs: an unsigned frame in its name (on a link that accepts unsigned ones) is forged
+                self.refused["downgrade"] += 1
+                return None
+        return vid
+
+    def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
         msg = f.message
         msgid = f.msgid
-        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mav.MAV_TYPE_GCS:
+        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mav.MAV_TYPE_GCS and f.sysid != 0:
+            return  # another GCS on the channel
+        vid = self._admit(link, f)
+        if vid is None:
             return
         self.stats["frames"] += 1
-        vid = self._link_network.get(link, 0) * STRIDE + f.sysid  # system ids 1..254 here
         for ev in self.registry.seen(vid, f.compid, f.seq, link, addr, now_s):
             actions.extend(self._registry_event(ev, now_s))
         v = self.vessels.get(vid)
         if v is None or v.kind != "oceano":
             return  # a standard vessel's frames on an oceano link: MAVSDK reads its own link
-        if f.signed and not v.signs:
+        if f.authenticated:
+            v.authenticated = True
+        # Without keys a signature cannot be checked; it still makes the frames longer.
+        if f.signed and not v.signs and (f.authenticated or not self.verifying(link)):
             v.signs = True
             self._replan_due[v.network] = now_s  # its frames are longer than its slot was planned for
         try:
@@ -449,10 +543,32 @@ class GcsCore:
             # re-planning the whole channel on every silence would make every vessel re-sync.
             return [Alive(ev.vid, False),
                     Notice("warning", f"{describe(ev.vid)} lost: silent for {ev.silent_s:.1f} s", ev.vid)]
+        if isinstance(ev, VesselGone):
+            return self._forget(ev.vid, ev.silent_s, now_s)
         if isinstance(ev, DuplicateSysid):
             self.stats["duplicates"] += 1
             return [Notice("error", ev.detail, ev.vid)]
         return []
+
+    def _forget(self, vid: int, silent_s: float, now_s: float) -> list[Action]:
+        """A vessel silent for the retention time leaves the plan, the bus and the state DB.
+
+        The path-id counter is the fleet's, so a vessel that comes back later gets a path id it
+        has never held.
+        """
+        v = self.vessels.pop(vid, None)
+        self.registry.forget(vid)
+        self.fusion.reset(vid)
+        self._pending.pop(vid, None)
+        self._standard_seq.pop(vid, None)
+        self.dirty.discard(vid)
+        network = vid // STRIDE
+        self._members.get(network, set()).discard(vid)
+        if v is not None and network in self.plans:
+            self._replan_due[network] = now_s
+        self.stats["vessels_forgotten"] += 1
+        return [Forget(vid), Notice("warning", f"{describe(vid)} forgotten: silent for {silent_s:.0f} s "
+                                               f"(retention {self.config.retention_s:g} s)", vid)]
 
     def _queue_origin(self, v: Vessel) -> None:
         if any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup):
@@ -502,6 +618,11 @@ class GcsCore:
     def _traffic_key(self, now_s: float, network: int) -> tuple:
         return tuple((t.sysid, t.kind) for t in self._traffic(now_s, network).get(network, []))
 
+    def _network_signs(self, network: int, active: list[VesselTraffic]) -> bool:
+        """One slot length for every vessel of the network: signed if any of them signs."""
+        return any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
+                                                       for t in active if t.kind == "oceano"))
+
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])
         self._plan_keys[network] = tuple((t.sysid, t.kind) for t in active)
@@ -509,14 +630,16 @@ class GcsCore:
         where = f" on network {network}" if network else ""
         try:
             # One slot length for every vessel of the network: signed if any of them signs.
-            signed = any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
-                                                             for t in active if t.kind == "oceano"))
+            signed = self._network_signs(network, active)
             plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
                                 cycle_s=self.config.cycle_s, uplink_reserve=self.config.uplink_reserve,
                                 signed=signed, plan_id=plan_id)
         except LinkPlanError as exc:
             return [Notice("error", f"{exc}{where}")]
         self.plans[network] = plan
+        # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
+        self.registry.lost_after_s = max(self.config.lost_after_s,
+                                         LOST_CYCLES * max(p.cycle_s for p in self.plans.values()))
         self._next_cycle_s.setdefault(network, now_s)
         for slot in plan.slots:
             self._queue_plan(self.vessels[network * STRIDE + slot.sysid])
@@ -553,6 +676,8 @@ class GcsCore:
         period = self.config.link_stats_period_s
         while self._link_due and self._link_due[0][0] <= now_s:
             _, vid = heapq.heappop(self._link_due)
+            if vid not in self.vessels or vid not in self.registry.vessels:
+                continue  # forgotten
             actions.append(Publish("link", vid, self.link_payload(self.vessels[vid], now_s)))
             heapq.heappush(self._link_due, (now_s + period, vid))
         return actions
@@ -577,16 +702,25 @@ class GcsCore:
     def _cycle(self, now_s: float, network: int) -> list[Action]:
         plan = self.plans[network]
         actions: list[Action] = []
-        beacon = self._encoder(network).encode(mav.MAVLink_heartbeat_message(
-            mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3))
-        self.stats["beacons"] += 1
-        for link, addr in self._destinations(network):
-            actions.append(Send(link, addr, beacon))
+        heartbeat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                  mav.MAV_STATE_ACTIVE, 3)
         budget = plan.uplink_bytes_per_cycle
         bps = plan.bytes_per_s
         records = self.registry.vessels
         vessels = [v for v in (self.vessels.get(vid) for vid in sorted(self._members.get(network, ()))
                                if not records[vid].lost) if v is not None and v.kind == "oceano"]
+        self.stats["beacons"] += 1
+        if self._signing_key is None and self._vessel_keys:
+            # No fleet key: each boat holds only its own, so the beacon goes once per vessel,
+            # signed for it; the extra beacons come out of the GCS's uplink slot.
+            for i, v in enumerate(vessels):
+                beacon = self._encode_for(v, heartbeat)
+                budget -= len(beacon) if i else 0
+                actions.append(Send(records[v.vid].link, records[v.vid].addr, beacon))
+        else:
+            beacon = self._encoder(network).encode(heartbeat)
+            for link, addr in self._destinations(network):
+                actions.append(Send(link, addr, beacon))
         if not vessels:
             return actions
         # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
@@ -622,7 +756,7 @@ class GcsCore:
             if now_s - item.sent_at >= timing.timeout(cycle, 0.05):
                 if encoder.max_frame_len(item.msgid) > budget:
                     return None, []  # checked before encoding: an unsent frame must not take a seq
-                data = encoder.encode(item.message)
+                data = encoder.encode(item.message, key=self.key_for(v.vid))
                 item.sent_at = now_s
                 item.retries += 1
                 return data, []
@@ -632,14 +766,14 @@ class GcsCore:
         if v.commands is not None:
             msg, events = v.commands.next_frame(now_s, cycle, 0.05)
             if msg is not None:
-                return encoder.encode(msg), events
+                return encoder.encode(msg, key=self.key_for(v.vid)), events
             if events:
                 return None, events
         origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
         if v.path is not None and not origin_pending:  # local points mean nothing without our origin
             window, events = v.path.next_frame(now_s, cycle, 128 / bps)
             if window is not None:
-                return encoder.encode(window), events
+                return encoder.encode(window, key=self.key_for(v.vid)), events
             return None, events
         return None, []
 
@@ -736,19 +870,58 @@ class GcsCore:
                     geofence=None) -> list[Action]:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
         v = self._vessel(vid)
+        spacing = spacing_m or self.config.spacing_m
+        wps = self._join(v, np.asarray(waypoints_xy_m, float))
+        self._check_extent(vid, wps, spacing, closed)
         try:
-            path = plan_path(self._join(v, np.asarray(waypoints_xy_m, float)), limits or self.config.limits,
-                             spacing_m=spacing_m or self.config.spacing_m, closed=closed)
+            path = plan_path(wps, limits or self.config.limits, spacing_m=spacing, closed=closed)
         except PlannerError as exc:
-            raise CommandError(f"vessel {vid}: mission cannot be flown: {exc}") from exc
-        if geofence is not None:
-            from planner import check_geofence
-
-            try:
-                check_geofence(path, geofence)
-            except PlannerError as exc:
-                raise CommandError(f"vessel {vid}: {exc}") from exc
+            raise CommandError(f"vessel {vid}: mission cannot be flown: {exc}", "assign", "waypoints") from exc
+        self._check_path(vid, path, geofence)
         return self._install(v, path)
+
+    def _check_extent(self, vid: int, wps: np.ndarray, spacing_m: float, closed: bool) -> None:
+        """Refuse, before planning, waypoints the wire cannot code and paths over the limits.
+
+        The planner's work grows with the path's length over its spacing: a 2 000 km leg asked
+        for a million sub-waypoints. The straight legs' length bounds the path's (a turn is
+        never longer than the corner it cuts by more than a few metres).
+        """
+        if wps.ndim != 2 or wps.shape[1] != 2 or not np.all(np.isfinite(wps)):
+            raise CommandError(f"vessel {vid}: waypoints: expected finite [[x_m, y_m], ...]", "assign", "waypoints")
+        far = np.abs(wps).max(initial=0.0)
+        if far > MAX_OFFSET_M:
+            i = int(np.argmax(np.abs(wps).max(axis=1)))
+            raise CommandError(f"vessel {vid}: waypoint {i} at ({wps[i, 0]:.0f}, {wps[i, 1]:.0f}) m: the dialect codes "
+                               f"positions within {MAX_OFFSET_M:g} m of the origin", "assign", "waypoints")
+        legs = np.vstack((wps, wps[:1])) if closed else wps
+        length = float(np.hypot(*np.diff(legs, axis=0).T).sum()) if len(legs) > 1 else 0.0
+        c = self.config
+        if length > c.max_path_m:
+            raise CommandError(f"vessel {vid}: path of {length / 1000:.1f} km: at most {c.max_path_m / 1000:g} km "
+                               "(limits.max_path_m)", "assign", "waypoints")
+        if length / spacing_m > c.max_points:
+            raise CommandError(f"vessel {vid}: {length:.0f} m at {spacing_m:g} m spacing is {length / spacing_m:.0f} "
+                               f"sub-waypoints: at most {c.max_points} (limits.max_points)", "assign", "waypoints")
+
+    def _check_path(self, vid: int, path, geofence=None) -> None:
+        """The planned path: inside the dialect's range, under the point limit, inside the fences."""
+        if len(path.x_m) > self.config.max_points:
+            raise CommandError(f"vessel {vid}: {len(path.x_m)} sub-waypoints: at most {self.config.max_points} "
+                               "(limits.max_points)", "assign", "waypoints")
+        far = float(max(np.abs(path.x_m).max(initial=0.0), np.abs(path.y_m).max(initial=0.0)))
+        if far > MAX_POSITION_M:
+            raise CommandError(f"vessel {vid}: the planned path reaches {far:.0f} m from the origin: the dialect codes "
+                               f"at most {MAX_POSITION_M:g} m", "assign", "waypoints")
+        from planner import check_geofence
+
+        for fence in (geofence, self.config.geofence):
+            if fence is None:
+                continue
+            try:
+                check_geofence(path, fence)
+            except PlannerError as exc:
+                raise CommandError(f"vessel {vid}: {exc}", "assign", "waypoints") from exc
 
     def assign_mission_file(self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
                             ) -> list[Action]:
@@ -756,18 +929,28 @@ class GcsCore:
         v = self._vessel(vid)
         try:
             mission = load_mission(mission_path)
-        except (PlannerError, OSError) as exc:
-            raise CommandError(f"mission {mission_path}: {exc}") from exc
+        except (PlannerError, OSError, ValueError) as exc:
+            raise CommandError(f"mission {mission_path}: {exc}", "assign", "mission") from exc
         from planner import to_geodetic, to_local
 
         lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
         x, y = to_local(lat, lon, self.config.origin)
         wps = self._join(v, np.column_stack((x, y)) + np.asarray(offset_m, float))
+        self._check_extent(vid, wps, self.config.spacing_m, mission.closed)
         try:
             path = plan_path(wps, mission.limits, spacing_m=self.config.spacing_m, closed=mission.closed)
         except PlannerError as exc:
-            raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}") from exc
+            raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}", "assign",
+                               "mission") from exc
+        fence = None
+        if mission.geofence is not None and offset_m == (0.0, 0.0) and self._same_frame(mission.origin):
+            fence = mission.geofence  # the mission's own water, when it is in the fleet's frame
+        self._check_path(vid, path, fence)
         return self._install(v, path)
+
+    def _same_frame(self, origin: GeoOrigin) -> bool:
+        ref = self.config.origin
+        return abs(origin.lat_deg - ref.lat_deg) < 1e-9 and abs(origin.lon_deg - ref.lon_deg) < 1e-9
 
     def _join(self, v: Vessel, waypoints: np.ndarray) -> np.ndarray:
         """Start the plan from where the vessel is, when it is away from the first waypoint.
@@ -795,8 +978,7 @@ class GcsCore:
         # wire's 1 cm grid two such points coincide and a boat refuses the window. Merge it.
         if len(points) >= 3 and np.hypot(*(points[-1, :2] - points[-2, :2])) < 0.5 * path.spacing_m:
             points = np.delete(points, -2, axis=0)
-        pid = v.next_path_id
-        v.next_path_id = pid % 65535 + 1
+        pid = self._new_path_id(v)
         if v.kind != "oceano":
             v.path = self._standard_mission(v.sysid, pid, points)
         else:
@@ -815,6 +997,18 @@ class GcsCore:
         return [Publish("path", v.vid, v.path_payload),
                 Notice("info", f"{v.name}: path {pid}, {len(points)} sub-waypoints, "
                                f"{path.length_m:.0f} m", v.vid)]
+
+    def _new_path_id(self, v: Vessel) -> int:
+        """A path id this vessel has never held: the fleet's counter, past the vessel's own."""
+        pid = max(self._next_path_id, v.next_path_id)
+        if pid > 65535:
+            pid = 1
+        self._next_path_id = v.next_path_id = pid % 65535 + 1
+        return pid
+
+    def path_id_floor(self, floor: int) -> None:
+        """Path ids below ``floor`` may be held by a boat (a previous run's): never hand them out."""
+        self._next_path_id = max(self._next_path_id, int(floor))
 
     def _geodetic_arrays(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         from planner import to_geodetic
@@ -851,67 +1045,99 @@ class GcsCore:
 
     # ----------------------------------------------------------------- commands
     def command(self, request: dict, now_s: float) -> tuple[dict, list[Action]]:
-        """Run an operator command (``{"verb": ..., ...}``); raises :class:`CommandError`."""
-        if not isinstance(request, dict):
-            raise CommandError(f"command must be a JSON object, got {type(request).__name__}")
-        verb = request.get("verb")
+        """Run an operator command (``{"verb": ..., ...}``); raises :class:`CommandError`.
+
+        The request is validated first (:func:`gcs.commands.validate`), and every verb plans
+        what it changes before it changes anything: a refused command leaves the configuration,
+        the plans and the missions as they were.
+        """
+        self.stats["commands"] += 1
+        try:
+            verb, args = validate(request)
+            return getattr(self, f"_cmd_{verb.name}")(args, now_s)
+        except CommandError:
+            self.stats["command_errors"] += 1
+            raise
+
+    def status(self, now_s: float, vid: int | None = None) -> dict:
+        """The fleet's status (one vessel's with ``vid``): vessels, plans, every counter."""
+        plans = {str(n): {"plan_id": p.plan_id, "cycle_s": p.cycle_s, "rate_hz": p.rate_hz,
+                          "utilisation": round(p.utilisation, 3), "vessels": len(p.slots)}
+                 for n, p in sorted(self.plans.items())}
+        vessels = self.vessels.values() if vid is None else [self._vessel(vid)]
+        parsers = {name: p.stats.as_dict() for name, p in self._parsers.items()}
+        return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,
+                "stats": dict(self.stats), "refused": dict(self.refused), "links": parsers,
+                "lost_after_s": self.registry.lost_after_s}
+
+    def _cmd_status(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        return self.status(now_s, args.get("vessel")), []
+
+    def _cmd_assign(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        vid = args["vessel"]
+        if "mission" in args:
+            actions = self.assign_mission_file(vid, args["mission"], args.get("offset_m", (0.0, 0.0)))
+        else:
+            actions = self.assign_path(vid, np.asarray(args["waypoints"], dtype=float),
+                                       closed=args.get("closed", False))
+        if args.get("start"):
+            actions = list(actions) + self.start(vid)
+        v = self.vessels[vid]
+        return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
+
+    def _cmd_start(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        vid = args["vessel"]
+        actions = self.start(vid)
+        return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": ["arm", "mode AUTO"]}, actions
+
+    def _cmd_hold(self, args: dict, now_s: float, mode: int = MODE_HOLD) -> tuple[dict, list[Action]]:
+        vid = args["vessel"]
+        actions = self.set_mode(vid, mode)
+        return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
+
+    def _cmd_resume(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        return self._cmd_hold(args, now_s, MODE_AUTO)
+
+    def _cmd_set_rates(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        rate = args.get("rate_hz", self.config.rate_hz)
+        cycle = args.get("cycle_s", self.config.cycle_s)
+        if round(rate * cycle) > 255:
+            raise CommandError(f"set_rates: rate_hz={rate:g} x cycle_s={cycle:g} = {rate * cycle:g} samples a batch; "
+                               "a batch holds at most 255", "set_rates", "rate_hz")
+        before = self.config
+        self.config = replace(before, rate_hz=float(rate), cycle_s=float(cycle))
+        try:
+            plans = self._trial_plans(now_s)
+        except CommandError:
+            self.config = before  # a refused command changes nothing
+            raise
         actions: list[Action] = []
-        if verb == "status":
-            plans = {str(n): {"plan_id": p.plan_id, "cycle_s": p.cycle_s, "rate_hz": p.rate_hz,
-                              "utilisation": round(p.utilisation, 3), "vessels": len(p.slots)}
-                     for n, p in sorted(self.plans.items())}
-            return {"vessels": [self._status(v, now_s) for v in self.vessels.values()],
-                    "plan": plans.get("0"), "plans": plans, "stats": dict(self.stats)}, actions
-        if verb == "assign":
-            vid = self._target(request)
-            if "mission" in request:
-                actions = self.assign_mission_file(vid, str(request["mission"]),
-                                                   tuple(request.get("offset_m", (0.0, 0.0))))
-            elif "waypoints" in request:
-                wps = np.asarray(request["waypoints"], dtype=float)
-                if wps.ndim != 2 or wps.shape[1] != 2:
-                    raise CommandError(f"waypoints: expected [[x_m, y_m], ...], got shape {wps.shape}")
-                actions = self.assign_path(vid, wps, closed=bool(request.get("closed", False)))
-            else:
-                raise CommandError("assign needs 'mission' (a mission file) or 'waypoints' ([[x_m, y_m], ...])")
-            if request.get("start"):
-                actions = list(actions) + self.start(vid)
-            v = self.vessels[vid]
-            return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
-        if verb == "start":
-            vid = self._target(request)
-            actions = self.start(vid)
-            return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": ["arm", "mode AUTO"]}, actions
-        if verb in ("hold", "resume"):
-            mode = MODE_HOLD if verb == "hold" else MODE_AUTO
-            vid = self._target(request)
-            actions = self.set_mode(vid, mode)
-            return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
-        if verb == "set_rates":
-            rate = request.get("rate_hz", self.config.rate_hz)
-            cycle = request.get("cycle_s", self.config.cycle_s)
-            if not (isinstance(rate, (int, float)) and rate > 0 and isinstance(cycle, (int, float)) and cycle > 0):
-                raise CommandError(f"set_rates: rate_hz={rate!r} and cycle_s={cycle!r} must be positive numbers")
-            from dataclasses import replace
+        for network in plans:
+            actions += self._replan(now_s, network)
+        plan = self.plans.get(0) or next(iter(self.plans.values()), None)
+        return {"rate_hz": plan.rate_hz if plan else rate, "cycle_s": plan.cycle_s if plan else cycle,
+                "plan_id": plan.plan_id if plan else None,
+                "plan_ids": {str(n): p.plan_id for n, p in sorted(self.plans.items())}}, actions
 
-            self.config = replace(self.config, rate_hz=float(rate), cycle_s=float(cycle))
-            actions = []
-            for network in sorted({0} | set(self.plans) | set(self._traffic(now_s))):
-                actions += self._replan(now_s, network)
-            failed = [a.text for a in actions if isinstance(a, Notice) and a.level == "error"]
-            if failed:
-                raise CommandError(f"set_rates: rate_hz={rate!r}, cycle_s={cycle!r}: {'; '.join(failed)}")
-            plan = self.plans[0]
-            return {"rate_hz": plan.rate_hz, "cycle_s": plan.cycle_s, "plan_id": plan.plan_id,
-                    "plan_ids": {str(n): p.plan_id for n, p in sorted(self.plans.items())}}, actions
-        raise CommandError(f"unknown verb {verb!r} (status, assign, start, hold, resume, set_rates)")
+    def _trial_plans(self, now_s: float) -> list[int]:
+        """The networks a new rate would replan; raises CommandError when one of them cannot be
+        planned, or its link plan could not be sent (the wire's ranges)."""
+        networks = sorted({0} | set(self.plans) | set(self._traffic(now_s)))
+        for network in networks:
+            active = self._traffic(now_s, network).get(network, [])
+            try:
+                plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
+                                    cycle_s=self.config.cycle_s, uplink_reserve=self.config.uplink_reserve,
+                                    signed=self._network_signs(network, active), plan_id=1)
+                for slot in plan.slots:
+                    plan.message_for(slot.sysid).to_mavlink()
+            except (LinkPlanError, DialectError) as exc:
+                where = f" on network {network}" if network else ""
+                raise CommandError(f"set_rates: rate_hz={self.config.rate_hz:g}, cycle_s={self.config.cycle_s:g}"
+                                   f"{where}: {exc}", "set_rates", "rate_hz") from None
+        return networks
 
-    @staticmethod
-    def _target(request: dict) -> int:
-        """The vessel a command names: ``vessel`` (a vessel id), or ``sysid`` for network 0."""
-        return request.get("vessel", request.get("sysid"))
-
-    def _status(self, v: Vessel, now_s: float) -> dict:
+    def vessel_status(self, v: Vessel, now_s: float) -> dict:
         rec = self.registry.vessels.get(v.vid)
         out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind,
                "mode": ROVER_MODES.get(v.mode) if v.mode is not None else None,
@@ -955,6 +1181,7 @@ class GcsCore:
             v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
             sysid = v.sysid
             v.next_path_id = r.next_path_id
+            self.path_id_floor(r.next_path_id)
             if v.commands is None:
                 v.commands = CommandUplink(sysid, timing=self.config.timing)
             if r.path is not None and v.kind != "oceano":

@@ -2,7 +2,8 @@
 
 Keyed by vessel id (:mod:`gcs.vessel_id`: the MAVLink system id on network 0). A vessel is
 *found* on its first frame, declared *lost* after a configurable silence (default 3 s) and
-*found again* when it returns. Two boats configured with one system id on one network are an
+*found again* when it returns; after a longer silence (``retain_s``, default 10 min) it is
+*gone*: the caller forgets it (its slot, its bus keys, its stored rows). Two boats configured with one system id on one network are an
 operator error: the registry reports it when one id arrives from two addresses at once, or
 when its MAVLink sequence numbers keep running backwards (two senders interleaving behind one
 relay).
@@ -29,12 +30,20 @@ class VesselLost:
 
 
 @dataclass(frozen=True)
+class VesselGone:
+    """Silent for ``retain_s``: the registry has forgotten it."""
+
+    vid: int
+    silent_s: float
+
+
+@dataclass(frozen=True)
 class DuplicateSysid:
     vid: int
     detail: str
 
 
-RegistryEvent = VesselFound | VesselLost | DuplicateSysid
+RegistryEvent = VesselFound | VesselLost | VesselGone | DuplicateSysid
 
 
 @dataclass
@@ -68,10 +77,13 @@ class Registry:
     """Vessel presence keyed by vessel id (sans-IO: the caller passes the time)."""
 
     def __init__(self, lost_after_s: float = 3.0, duplicate_window_s: float = 10.0,
-                 check_period_s: float = 0.05) -> None:
+                 check_period_s: float = 0.05, retain_s: float = 600.0) -> None:
         if not lost_after_s > 0:
             raise ValueError(f"lost_after_s={lost_after_s!r}: must be > 0")
+        if not retain_s > 0:
+            raise ValueError(f"retain_s={retain_s!r}: must be > 0")
         self.lost_after_s = lost_after_s
+        self.retain_s = retain_s
         # tick() scans every vessel; the GCS ticks at 100 Hz, and a silence of seconds needs
         # no finer check than this (with a thousand vessels a scan costs ~0.3 ms)
         self.check_period_s = check_period_s
@@ -79,6 +91,10 @@ class Registry:
         self.duplicate_window_s = duplicate_window_s
         self.vessels: dict[int, VesselRecord] = {}
         self.duplicates_reported = 0
+        self.duplicate_frames = 0  # frames of an id heard from a second live address
+
+    def forget(self, vid: int) -> None:
+        self.vessels.pop(vid, None)
 
     def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
              kind: str = "oceano") -> list[RegistryEvent]:
@@ -95,6 +111,10 @@ class Registry:
         where = (link, addr)
         rec._addr_seen[where] = now_s
         live = [w for w, t in rec._addr_seen.items() if now_s - t <= self.lost_after_s]
+        if len(rec._addr_seen) > 2 * len(live) + 4:  # bounded: addresses silent for long are dropped
+            rec._addr_seen = {w: t for w, t in rec._addr_seen.items() if now_s - t <= self.lost_after_s}
+        if len(live) > 1:
+            self.duplicate_frames += 1
         if len(live) > 1 and not rec.duplicate:
             rec.duplicate = True
             events.append(DuplicateSysid(vid, f"{describe(vid)}: one system id heard from {len(live)} addresses: "
@@ -127,10 +147,16 @@ class Registry:
         if now_s < self._next_check_s:
             return events
         self._next_check_s = now_s + self.check_period_s
+        gone = []
         for rec in self.vessels.values():
             silent = now_s - rec.last_seen_s
             if not rec.lost and silent > self.lost_after_s:
                 rec.lost = True
                 events.append(VesselLost(rec.vid, silent))
+            if silent > max(self.retain_s, self.lost_after_s):
+                gone.append(rec.vid)
+                events.append(VesselGone(rec.vid, silent))
+        for vid in gone:
+            del self.vessels[vid]
         return events
 

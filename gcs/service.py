@@ -26,9 +26,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .config import GcsConfig
-from .core import Alive, CommandError, CoreConfig, Drive, GcsCore, Notice, Publish, Send
+from .errors import StoreError
+from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
+from .errors import GcsError
 from .linkplan import price_batches
-from .mavlink_out import MavlinkOut
+from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
 from .tlog import TlogWriter
 from .transport import Link, UdpLink, is_datagram, open_link
 from .uplink import UplinkTiming
@@ -48,15 +50,49 @@ class ServiceStats:
     command_errors: int = 0
     notices: int = 0
     publish_errors: int = 0
+    #: Exceptions the loop caught and survived, by where and kind ("tick:KeyError", ...).
+    faults: dict[str, int] = field(default_factory=dict)
+
+
+class CommandFailed(GcsError, RuntimeError):
+    """A command that broke inside the GCS (a bug, not the operator's input): counted, logged."""
 
 
 def core_config(cfg: GcsConfig) -> CoreConfig:
     from planner import VehicleLimits
 
+    geofence = None
+    if cfg.geofence:
+        from planner import load_geofence
+
+        geofence = load_geofence(cfg.geofence, cfg.origin)
+    a, lim = cfg.admission, cfg.limits
     return CoreConfig(fleet=cfg.fleet, origin=cfg.origin, lost_after_s=cfg.lost_after_s, baud=cfg.baud,
                       rate_hz=cfg.rate_hz, cycle_s=cfg.cycle_s, uplink_reserve=cfg.uplink_reserve,
                       spacing_m=cfg.spacing_m, window_points=cfg.window_points, limits=VehicleLimits(),
-                      timing=UplinkTiming())
+                      timing=UplinkTiming(), roster=frozenset(a.roster), retention_s=a.retention_s,
+                      max_lead_s=a.max_lead_s, max_path_m=lim.max_path_m, max_points=lim.max_points,
+                      geofence=geofence)
+
+
+def load_vessel_keys(folder: str) -> dict[int, bytes]:
+    """Per-boat keys ``<vessel id>.key`` of ``folder`` (other files are not keys of boats)."""
+    from pathlib import Path
+
+    from dialect.signing import load_key
+
+    from .config import ConfigError
+    from .vessel_id import VesselIdError, check
+
+    keys = {}
+    for f in sorted(Path(folder).glob("*.key")):
+        if not f.stem.isdigit():
+            continue  # e.g. the fleet key beside the boats'
+        try:
+            keys[check(int(f.stem))] = load_key(f)
+        except VesselIdError as exc:
+            raise ConfigError(f"signing_key_dir {folder}: {f.name}: {exc}") from None
+    return keys
 
 
 class GcsService:
@@ -71,24 +107,31 @@ class GcsService:
             from dialect.signing import load_key
 
             key = load_key(config.signing_key)
-        self.core = GcsCore(core_config(config), signing_key=key)
+        vessel_keys = load_vessel_keys(config.signing_key_dir) if config.signing_key_dir else {}
+        # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
+        self.core = GcsCore(core_config(config), signing_key=key, vessel_keys=vessel_keys, wall=wall)
         self.bus = bus
         self.clock = clock
         self.wall = wall
         self.stats = ServiceStats()
         self.links: dict[str, Link] = {}
+        # Opened before anything runs: a tlog or state DB that cannot be used is a GcsError now
+        # (TlogOpenError, StoreError), not a surprise once boats are driven.
         self._tlog = TlogWriter(config.tlog) if config.tlog else None
         self._states_out = open(config.states_out, "a", buffering=1) if config.states_out else None
         self._store = None
         if config.state_db:
             from .store import Store
 
-            self._store = Store(config.state_db)
+            self._store = Store(config.state_db, fresh=config.fresh_state)
+        self._store_stats = self._store.stats if self._store is not None else None  # outlives close()
+        self._store_retry_at = 0.0
+        self._store_logged: set[str] = set()
         self._last_store = 0.0
         self._last_estimates = 0.0
         self._mav_out_link: UdpLink | None = None
         self._mav_out = MavlinkOut()
-        self._mav_out_peers: set[tuple[str, int]] = set()
+        self._mav_out_peers = PeerTable()  # whom a udpin MAVLink out answers
         self._last_mav_out = 0.0
         self._assigned: set[int] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -112,7 +155,8 @@ class GcsService:
                 continue
             link = await open_link(lc.url, lambda data, addr, name=name: self._on_data(name, data, addr))
             self.links[name] = link
-            self.core.add_link(name, datagram=is_datagram(link), network=lc.network)
+            self.core.add_link(name, datagram=is_datagram(link), network=lc.network,
+                               accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
         if self.config.mavlink_out:
             link = await open_link(self.config.mavlink_out, self._on_mav_out_data)
@@ -162,8 +206,8 @@ class GcsService:
         try:
             actions = self.core.ingest_samples(sysid, samples, self.clock(), link=f"{link}:mavsdk",
                                                heartbeat=heartbeat, network=network)
-        except Exception:
-            log.exception("core failed on samples of standard vessel %d on network %d", sysid, network)
+        except Exception as exc:
+            self._fault("standard_samples", exc)
             return
         if samples and self._states_out is not None:
             for smp in samples:
@@ -186,13 +230,17 @@ class GcsService:
         self.stats.datagrams += 1
         try:
             frames = self.core.parse(name, data)
-            if self._tlog is not None:
-                t = self.wall()
-                for f in frames:  # logged before they are processed
-                    self._tlog.write(t, f.raw)
+        except Exception as exc:  # the service keeps running
+            self._fault("parse", exc)
+            return
+        if self._tlog is not None and frames:
+            t = self.wall()
+            for f in frames:  # logged before they are processed; a failing write is counted, never raised
+                self._tlog.write(t, f.raw)
+        try:
             actions = self.core.handle(name, addr, frames, self.clock())
-        except Exception:  # the service keeps running; the tlog holds the input for a post-mortem
-            log.exception("core failed on %d bytes from %s", len(data), addr)
+        except Exception as exc:  # the service keeps running; the tlog holds the input for a post-mortem
+            self._fault("handle", exc)
             return
         self._execute(actions)
         if not self._flush_scheduled and self._loop is not None:
@@ -204,14 +252,20 @@ class GcsService:
         self._flush_scheduled = False
         try:
             actions = self.core.flush()
-        except Exception:
-            log.exception("fusion failed")
+        except Exception as exc:
+            self._fault("flush", exc)
             return
         self._execute(actions)
 
     def _on_mav_out_data(self, data: bytes, addr: Any) -> None:
-        if isinstance(addr, tuple):
-            self._mav_out_peers.add(addr)
+        if not isinstance(addr, tuple):
+            return
+        for ev in self._mav_out_peers.receive(addr[:2], data, self.clock()):
+            if isinstance(ev, PeerAdmitted):
+                log.info("MAVLink out: answering %s:%d", *ev.peer)
+            elif isinstance(ev, PeerEvicted):
+                log.info("MAVLink out: %s:%d evicted (silent %.1f s) for a newcomer", *ev.peer, ev.silent_s)
+            # refused senders are counted only (PeerTable.stats): a flood must not flood the log
 
     # ------------------------------------------------------------------ actions
     def _execute(self, actions) -> None:
@@ -231,9 +285,34 @@ class GcsService:
                 network, sysid = split(a.vid)
                 ops = self._standard_ops.setdefault(network, {})
                 ops.setdefault(sysid, asyncio.Queue()).put_nowait(StandardOp(a.op, a.arg))
+            elif isinstance(a, Forget):
+                self._forget(a.vid)
             elif isinstance(a, Notice):
                 self.stats.notices += 1
                 getattr(log, a.level if a.level in ("info", "warning", "error") else "info")(a.text)
+
+    def _forget(self, vid: int) -> None:
+        """A vessel gone for the retention time: off the bus and out of the state DB."""
+        self._assigned.discard(vid)
+        if self.bus is not None:
+            try:
+                self.bus.undeclare_alive(vid)
+                self.bus.forget(vid)
+            except Exception as exc:
+                self._fault("bus.forget", exc)
+        if self._store is not None:
+            try:
+                self._store.delete([vid])
+            except Exception as exc:
+                self._fault("store.delete", exc)
+
+    def _fault(self, where: str, exc: BaseException) -> None:
+        """Count an exception the service survived; log its traceback once per place and kind."""
+        kind = f"{where}:{type(exc).__name__}"
+        n = self.stats.faults.get(kind, 0)
+        self.stats.faults[kind] = n + 1
+        if n == 0:
+            log.error("%s failed (logged once, counted as %r): %s", where, kind, exc, exc_info=exc)
 
     def _publish(self, a: Publish) -> None:
         self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1
@@ -247,9 +326,9 @@ class GcsService:
             return
         try:
             self.bus.put(a.vid, a.what, a.payload)
-        except Exception:  # a bus failure never stops fusion
+        except Exception as exc:  # a bus failure never stops fusion
             self.stats.publish_errors += 1
-            log.exception("publishing %s of vessel %d failed", a.what, a.vid)
+            self._fault(f"publish.{a.what}", exc)
 
     def _assign_configured(self, vid: int) -> None:
         v = self.core.vessels.get(vid)
@@ -276,14 +355,39 @@ class GcsService:
         except CommandError:
             self.stats.command_errors += 1
             raise
+        except Exception as exc:  # a bug: the operator gets a typed error, the service goes on
+            self.stats.command_errors += 1
+            self._fault("command", exc)
+            raise CommandFailed(f"command {request.get('verb') if isinstance(request, dict) else request!r} "
+                                f"failed inside the GCS: {type(exc).__name__}: {exc}") from exc
         self._execute(actions)
+        if result.get("stats") is not None and isinstance(result.get("vessels"), list):
+            result["service"] = self.service_status()  # a status: the service's counters too
         return result
+
+    def service_status(self) -> dict:
+        """The service's own counters (published, faults, tlog, store, MAVLink out, bus)."""
+        out: dict = {"datagrams": self.stats.datagrams, "published": dict(self.stats.published),
+                     "commands": self.stats.commands, "command_errors": self.stats.command_errors,
+                     "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults)}
+        extra = getattr(self, "output_stats", None)
+        if callable(extra):
+            out.update(extra())
+        return out
 
     # --------------------------------------------------------------------- loop
     def _mavlink_out(self, now_s: float) -> None:
         if self._mav_out_link is None or now_s - self._last_mav_out < MAVLINK_OUT_PERIOD_S:
             return
         self._last_mav_out = now_s
+        if self._mav_out_link.url.scheme == "udpin":
+            for ev in self._mav_out_peers.expire(now_s):
+                log.info("MAVLink out: %s:%d forgotten (silent %.1f s)", *ev.peer, ev.silent_s)
+            peers: list = self._mav_out_peers.peers
+            if not peers:
+                return
+        else:
+            peers = [None]
         boot_ms = int((now_s - self._boot) * 1000)
         frames = []
         for v in self.core.vessels.values():
@@ -293,7 +397,6 @@ class GcsService:
             frames.append(self._mav_out.heartbeat(v.sysid, v.mode, v.armed, rec.lost if rec else True))
             if v.fused is not None:
                 frames += self._mav_out.position(self.core.state_payload(v), boot_ms)
-        peers = self._mav_out_peers if self._mav_out_link.url.scheme == "udpin" else {None}
         for f in frames:
             for peer in peers:
                 self._mav_out_link.send(f, peer)
@@ -312,9 +415,14 @@ class GcsService:
         try:
             while not stop.is_set():
                 now = self.clock()
-                self._execute(self.core.tick(now))
-                self._mavlink_out(now)
-                self._persist(now)
+                # One bad input or one bug never stops the loop: each step is survived and counted.
+                for where, step in (("tick", lambda: self._execute(self.core.tick(now))),
+                                    ("mavlink_out", lambda: self._mavlink_out(now)),
+                                    ("persist", lambda: self._persist(now))):
+                    try:
+                        step()
+                    except Exception as exc:
+                        self._fault(where, exc)
                 try:
                     await asyncio.wait_for(stop.wait(), TICK_S)
                 except asyncio.TimeoutError:
@@ -330,9 +438,17 @@ class GcsService:
         if force or now_s - self._last_estimates >= 1.0:
             self._last_estimates = now_s
             self.core.dirty.update(s for s, v in self.core.vessels.items() if v.fused is not None)
-        if self.core.dirty:
+        if self.core.dirty and (force or now_s >= self._store_retry_at):
             dirty, self.core.dirty = self.core.dirty, set()
-            self._store.save(self.core.snapshot(sorted(dirty)))
+            try:
+                self._store.save(self.core.snapshot(sorted(dirty)))
+            except StoreError as exc:  # a full disk must not stop fusion: keep it dirty, retry in 1 s
+                self.core.dirty |= dirty
+                self._store_retry_at = now_s + 1.0
+                kind = str(exc.__cause__ or exc)
+                if kind not in self._store_logged:
+                    self._store_logged.add(kind)
+                    log.error("%s; retrying every second", exc)
 
     def close(self) -> None:
         for task in self._standard_tasks:
@@ -342,7 +458,7 @@ class GcsService:
             link.close()
         self.standard_links.clear()
         if self._store is not None:
-            self._persist(self.clock(), force=True)
+            self._persist(self.clock(), force=True)  # a failure is logged and counted, never raised
             self._store.close()
             self._store = None
         for link in self.links.values():
@@ -357,7 +473,12 @@ class GcsService:
             self._states_out.close()
             self._states_out = None
 
+    def output_status(self) -> dict:
+        """The health of what the service writes: ``{"tlog": ..., "store": ...}`` (None if not configured)."""
+        return {"tlog": self._tlog.stats() if self._tlog is not None else None,
+                "store": self._store_stats() if self._store_stats is not None else None}
+
     def summary(self) -> dict:
         now = self.clock()
-        return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats),
-                "vessels": [self.core._status(v, now) for v in self.core.vessels.values()]}
+        return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
+                "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()]}

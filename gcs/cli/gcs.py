@@ -35,6 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--accept-unsigned", action="store_true",
                         help="with a key: still take unsigned telemetry on every --link (stock boats without "
                              "signing); per link: URL?accept_unsigned=1")
+    parser.add_argument("--geofence", metavar="FILE",
+                        help="GeoJSON water polygon: operators' paths that leave it are refused")
     parser.add_argument("--roster", metavar="IDS",
                         help="the fleet's vessel ids, comma separated (e.g. 1,2,3,1001): only they get a slot")
     parser.add_argument("--zenoh-users", metavar="FILE",
@@ -115,6 +117,10 @@ def build_config(args: argparse.Namespace):
         except (ValueError, VesselIdError) as exc:
             raise ConfigError(f"--roster {args.roster!r}: expected vessel ids like 1,2,1001 ({exc})") from None
         cfg = replace(cfg, admission=replace(cfg.admission, roster=roster))
+    if args.geofence:
+        if not Path(args.geofence).exists():
+            raise ConfigError(f"--geofence {args.geofence}: no such file")
+        cfg = replace(cfg, geofence=args.geofence)
     if args.fresh_state:
         cfg = replace(cfg, fresh_state=True)
     for name in ("mavlink_out", "tlog", "states_out", "state_db"):

@@ -194,7 +194,7 @@ def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames(
     key = bytes(range(64, 96))
     origin = GeoOrigin(57.0525, 9.9270)
     core = GcsCore(CoreConfig(origin=origin), signing_key=key)  # what --signing-key wires up
-    sim = SimFleet(1, origin, seed=4, signing_key=key)
+    sim = SimFleet(1, origin, seed=4, signing_key=key, sign_telemetry=True)  # a GCS with a key takes only signed
     h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.05), seed=4), keep_states=False)
     captured: list[bytes] = []
     h.on_action = lambda a, t: captured.append(a.data) if isinstance(a, Send) else None
