@@ -146,6 +146,8 @@ class GcsService:
     async def _open(self) -> None:
         if self._store is not None:
             records = self._store.load()
+            # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside file.
+            self.core.path_id_floor(self._store.next_path_id_floor())
             self._execute(self.core.restore(records))
             self._assigned.update(r.vid for r in records if r.path is not None)
         for i, lc in enumerate(self.config.links):

@@ -193,3 +193,27 @@ def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path:
     assert s["tlog"]["records"] == 0 and s["tlog"]["frames_dropped"] == s["stats"]["datagrams"] >= 21
     assert s["tlog"]["errors"]["ENOSPC"] >= 2
     assert err.count("No space left on device") == 1  # logged once, not once per frame
+
+
+def test_a_vessel_deleted_from_the_state_db_does_not_get_a_path_id_its_boat_may_hold(tmp_path: Path) -> None:
+    import numpy as np
+
+    from gcs.store import PathRecord, VesselRecord
+
+    db = tmp_path / "gcs.db"
+    s = Store(db)
+    pts = np.column_stack((np.arange(100.0), np.zeros(100), np.full(100, 2.0)))
+    s.save([VesselRecord(5, "oceano", 9, None, PathRecord(8, pts, 0, 40, 10, {"path_id": 8}))])
+    s.delete([5])  # retention: forgotten, but its boat still holds path 8
+    s.close()
+    service = GcsService(GcsConfig(fleet="t", links=(), state_db=str(db)))
+
+    async def during(svc: GcsService) -> None:
+        samples = realistic_samples(5)
+        svc.core.receive("l", "b", Encoder(5, 1).encode(dm.SampleBatch(tuple(samples))), 1.0)
+        svc.core.command({"verb": "assign", "vessel": 5, "waypoints": [[0, 0], [100, 0]]}, 1.0)
+        seen["path_id"] = svc.core.vessels[5].path.path_id
+
+    seen: dict[str, int] = {}
+    asyncio.run(_run(service, during))
+    assert service.core.vessels[5].next_path_id == 10 and seen["path_id"] == 9  # not 1, not 8
