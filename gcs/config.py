@@ -37,6 +37,9 @@ Example ``gcs.toml``::
     connect = []                           # an existing zenohd mesh
     users_file = "zenoh-users.txt"         # user:password lines: every session must log in,
     operators = ["operator"]               # and only these accounts may send commands
+    gcs_users = ["oceano-gcs"]             # accounts with the GCS's role (put vessel/**, queryables)
+    user = "oceano-gcs"                    # this GCS's own login, when it joins a mesh
+    password_file = "gcs.password"
 
     [mavlink_out]
     url = "udpout:127.0.0.1:14551"         # where QGroundControl / MAVProxy listen
@@ -132,6 +135,11 @@ class ZenohConfig:
     overrides: tuple[str, ...] = ()
     users_file: str | None = None  # user:password lines; with it, commands need an operator login
     operators: tuple[str, ...] = ("operator",)
+    #: The GCS's own account: it logs in with it when it joins a mesh (``connect``), and the ACL
+    #: of a users file gives only these accounts the GCS's role (put vessel/**, the queryables).
+    user: str | None = None
+    password_file: str | None = None
+    gcs_users: tuple[str, ...] = ("oceano-gcs",)
 
 
 @dataclass(frozen=True)
@@ -193,7 +201,8 @@ _TOP_KEYS = {"fleet", "tlog", "origin", "link", "zenoh", "mavlink_out", "radio",
 _TABLE_KEYS = {
     "origin": {"lat_deg", "lon_deg", "alt_m"},
     "link": {"url", "kind", "network", "accept_unsigned"},
-    "zenoh": {"enabled", "mode", "listen", "connect", "users_file", "operators"},
+    "zenoh": {"enabled", "mode", "listen", "connect", "users_file", "operators", "user", "password_file",
+              "gcs_users"},
     "mavlink_out": {"url"},
     "radio": {"baud", "rate_hz", "cycle_s", "uplink_reserve"},
     "registry": {"lost_after_s"},
@@ -328,6 +337,9 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
             connect=tuple(_get(z, "connect", list, zw, [])),
             users_file=str(_resolve(base, _get(z, "users_file", str, zw))) if "users_file" in z else None,
             operators=tuple(_get(z, "operators", list, zw, ["operator"])),
+            user=_get(z, "user", str, zw, None),
+            password_file=str(_resolve(base, _get(z, "password_file", str, zw))) if "password_file" in z else None,
+            gcs_users=tuple(_get(z, "gcs_users", list, zw, ["oceano-gcs"])),
         )
     if "mavlink_out" in doc:
         m = _get(doc, "mavlink_out", dict, w, allowed="a table with url")

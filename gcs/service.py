@@ -372,9 +372,11 @@ class GcsService:
         out: dict = {"datagrams": self.stats.datagrams, "published": dict(self.stats.published),
                      "commands": self.stats.commands, "command_errors": self.stats.command_errors,
                      "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults)}
-        extra = getattr(self, "output_stats", None)
-        if callable(extra):
-            out.update(extra())
+        out.update(self.output_status())
+        if self._mav_out_link is not None:
+            out["mavlink_out"] = {"peers": len(self._mav_out_peers.peers), **vars(self._mav_out_peers.stats)}
+        if self.bus is not None:
+            out["bus"] = vars(self.bus.stats())
         return out
 
     # --------------------------------------------------------------------- loop

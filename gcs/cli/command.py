@@ -19,7 +19,13 @@ from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("verb", help="command verb, e.g. hold, resume, status")
+    from gcs.commands import VERBS, describe_verbs
+
+    # The verbs and their arguments come from the table the GCS validates against.
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = ("verbs (fields go as --vessel N or --arg KEY=VALUE):\n"
+                     + describe_verbs().replace("%", "%%"))
+    parser.add_argument("verb", choices=list(VERBS), metavar="VERB", help=f"one of: {', '.join(VERBS)}")
     parser.add_argument("--vessel", type=int, default=None,
                         help="target vessel id (network * 1000 + system id: the system id on network 0)")
     parser.add_argument("--sysid", type=int, default=None, help="target vessel by system id on network 0")

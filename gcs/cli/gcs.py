@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zenoh-users", metavar="FILE",
                         help="user:password lines: every Zenoh session must log in; consoles read, only "
                              "operators command")
+    parser.add_argument("--zenoh-user", metavar="NAME",
+                        help="this GCS's own Zenoh account, to log in to a secured mesh (--zenoh-connect)")
+    parser.add_argument("--zenoh-password-file", metavar="FILE", help="the password of --zenoh-user")
     parser.add_argument("--zenoh-operator", action="append", metavar="NAME",
                         help="an account of --zenoh-users that may send commands (default: operator)")
     parser.add_argument("--state-db", metavar="FILE",
@@ -96,6 +99,8 @@ def build_config(args: argparse.Namespace):
         z = replace(z, users_file=args.zenoh_users)
     if args.zenoh_operator:
         z = replace(z, operators=tuple(args.zenoh_operator))
+    if args.zenoh_user:
+        z = replace(z, user=args.zenoh_user, password_file=args.zenoh_password_file)
     cfg = replace(cfg, zenoh=z)
     if args.signing_key:
         from dialect.signing import SigningKeyError, load_key
@@ -184,9 +189,17 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
     if cfg.zenoh.enabled:
         from gcs.bus import BusConfig, FleetBus
 
-        bus_cm = FleetBus(BusConfig(fleet=cfg.fleet, mode=cfg.zenoh.mode, listen=cfg.zenoh.listen,
-                                    users_file=cfg.zenoh.users_file, operators=cfg.zenoh.operators,
-                                    connect=cfg.zenoh.connect, overrides=cfg.zenoh.overrides))
+        from gcs.bus import read_credentials
+
+        z = cfg.zenoh
+        try:
+            credentials = read_credentials(z.user, z.password_file) if z.user else None
+            bus_cm = FleetBus(BusConfig(fleet=cfg.fleet, mode=z.mode, listen=z.listen, users_file=z.users_file,
+                                        operators=z.operators, connect=z.connect, overrides=z.overrides,
+                                        credentials=credentials, gcs_users=z.gcs_users))
+        except GcsError as exc:
+            print(f"oceano gcs: {exc}", file=sys.stderr)
+            return 2
     try:
         with bus_cm as bus:
             t0 = time.monotonic()

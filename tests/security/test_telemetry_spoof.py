@@ -1,0 +1,138 @@
+"""A spoofer on the GCS's link, with real processes: nothing it sends moves the fleet's picture.
+
+A GCS with the fleet key (``oceano gcs --signing-key``), one signed SITL boat flying a short
+mission (``oceano sim --signing-key --sign-telemetry``), and an attacker socket on loopback that
+sends, all mission long, what the attack pass of the trust-boundary issue sent: unsigned and
+wrongly signed samples claiming the boat's id 4.2 km away with a time lead, forged PATH_ACKs
+claiming the end of the path, forged HOLD/disarmed HEARTBEATs, and samples from eight fake ids.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from dialect import messages as dm
+from dialect._generated import oceano as mav
+from dialect.budget import realistic_samples
+from dialect.stream import Encoder
+from gcs.demo import free_tcp_port, free_udp_port
+
+pytestmark = pytest.mark.e2e
+PY = [sys.executable, "-m", "gcs.cli"]
+OTHER_KEY = bytes(range(7, 39))
+FAKE_X_M = 4200.0
+MISSION = """
+[origin]
+lat_deg = 57.0525
+lon_deg = 9.9270
+[[waypoint]]
+x_m = 0.0
+y_m = 0.0
+[[waypoint]]
+x_m = 80.0
+y_m = 0.0
+"""
+
+
+def _forgeries() -> list[bytes]:
+    out = []
+    for key in (None, OTHER_KEY):
+        enc = Encoder(1, 1, signing_key=key)
+        lead = [dataclasses.replace(s, x_m=s.x_m + FAKE_X_M, time_boot_ms=s.time_boot_ms + 2_500_000)
+                for s in realistic_samples(5)]
+        out.append(enc.encode(dm.split_batches(lead, 5)[0]))
+        out.append(enc.encode(dm.PathAck(1, 0, 40, 39)))
+        out.append(enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                            mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4,
+                                                            mav.MAV_STATE_ACTIVE, 3)))
+    for sysid in range(10, 18):  # eight ids nobody flies
+        out.append(Encoder(sysid, 1).encode(dm.split_batches(realistic_samples(5), 5)[0]))
+    return out
+
+
+def _states(path: Path) -> list[dict]:
+    out = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            if '"oceano.state/1"' in line:
+                try:
+                    out.append(json.loads(line))
+                except json.JSONDecodeError:
+                    pass  # the line being written
+    return out
+
+
+def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_slot(tmp_path: Path) -> None:
+    from gcs.bus import BusConfig, send_command
+
+    key = tmp_path / "fleet.key"
+    assert subprocess.run(PY + ["keys", "create", str(key)], capture_output=True, timeout=60).returncode == 0
+    mission = tmp_path / "m.toml"
+    mission.write_text(MISSION)
+    port, zport = free_udp_port(), free_tcp_port()
+    states = tmp_path / "states.jsonl"
+    gcs = subprocess.Popen(PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
+                                 f"tcp/127.0.0.1:{zport}", "--states-out", str(states), "--time-scale", "10",
+                                 "--signing-key", str(key), "--mission", f"1:{mission}"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
+                                 "--signing-key", str(key), "--sign-telemetry"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    attacker.bind(("127.0.0.1", 0))
+    attacker.setblocking(False)
+    forged, sent, heard = _forgeries(), 0, 0
+    status = None
+    try:
+        end = time.monotonic() + 90
+        while time.monotonic() < end:
+            for f in forged:
+                attacker.sendto(f, ("127.0.0.1", port))
+                sent += 1
+            try:
+                while True:
+                    heard += len(attacker.recv(65536))
+            except BlockingIOError:
+                pass
+            got = _states(states)
+            if got and got[-1].get("mission", {}).get("finished"):
+                break
+            time.sleep(0.1)
+        reply = send_command(BusConfig.client([f"tcp/127.0.0.1:{zport}"]), None, {"verb": "status"}, 10.0)
+        status = reply["result"]
+    finally:
+        attacker.close()
+        for p in (sim, gcs):
+            p.send_signal(signal.SIGINT)
+        for p in (sim, gcs):
+            try:
+                p.wait(30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(10)
+    got = _states(states)
+    assert got and got[-1]["mission"]["finished"], "the genuine mission did not complete under attack"
+    assert sent > 500
+    # Not one forged sample reached the fused state, and only vessel 1 was ever published.
+    assert {s["vessel"] for s in got} == {1}
+    assert max(abs(s["x_m"]) for s in got) < 500
+    # Mission progress only ever advanced by what the boat sailed (no jump to the forged index 39).
+    idx = [s["mission"]["current_index"] for s in got if "mission" in s]
+    assert idx == sorted(idx) and max(b - a for a, b in zip(idx, idx[1:])) <= 10
+    # From the genuine start on, no forged HOLD or disarm ever showed.
+    started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
+    assert all(s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"])
+    # The spoofer's address never got the boat's uplink, nor a beacon.
+    assert heard == 0
+    # The refusals are counted, by reason, and no stranger got a slot.
+    assert [v["vessel"] for v in status["vessels"]] == [1] and status["plan"]["vessels"] == 1
+    assert status["refused"]["unsigned"] > 100 and status["refused"]["bad_signature"] > 10
