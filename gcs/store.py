@@ -189,11 +189,12 @@ class Store:
         self.set_aside: Path | None = None  # where an unusable file was moved (fresh=True)
         self.writes = 0  # transactions
         self.path_writes = 0  # path rows written whole (points, payload)
-        self.progress_writes = 0  # path rows updated in place
+        self.progress_writes = 0  # progress rows written (the points left alone)
         self.rejected = 0  # records not written: they would not load
         self.save_errors = 0
         self.last_error: str | None = None
         self._saved_path: dict[int, tuple[int, int]] = {}  # vessel id -> (path id, points) in the file
+        self._rejected_logged: dict[int, str] = {}
         self._db: sqlite3.Connection | None = None
         try:
             self._records = self._open_checked()
@@ -372,13 +373,18 @@ class Store:
                 raise _Invalid(f"estimate: expected a dict, got {type(v.estimate).__name__}")
             if v.path is not None:
                 p = v.path
+                if not isinstance(p.payload, dict):
+                    raise _Invalid(f"payload: expected a dict, got {type(p.payload).__name__}")
                 if np.shape(p.points)[1:] != (3,) or len(p.points) < 1:
                     raise _Invalid(f"points: expected shape (M, 3), got {np.shape(p.points)}")
                 _check_path(p.path_id, len(p.points), p.held_first, p.held_end, p.current_index, p.payload)
         except _Invalid as exc:
             self.rejected += 1
             self.last_error = f"vessel {v.vid!r} not saved: {exc}"
-            log.error("state DB %s: vessel %r not saved (it would not load): %s", self.path, v.vid, exc)
+            if self._rejected_logged.get(v.vid) != str(exc):  # once per vessel and fault, not every second
+                self._rejected_logged[v.vid] = str(exc)
+                log.error("state DB %s: vessel %r not saved (it would not load), the last good record stays: %s",
+                          self.path, v.vid, exc)
             return False
         return True
 

@@ -164,8 +164,10 @@ def test_a_record_that_would_not_load_is_not_written(tmp_path: Path, caplog) -> 
     db = _saved(tmp_path / "gcs.db")
     s = Store(db)
     with caplog.at_level(logging.ERROR, "oceano.gcs.store"):
-        s.save([_vessel(path=_path(cur=280)), _vessel(2)])
-    assert s.rejected == 1 and "vessel 1 not saved" in caplog.text and "current_index = 280" in caplog.text
+        for _ in range(3):  # as _persist does every second
+            s.save([_vessel(path=_path(cur=280)), _vessel(2)])
+    assert s.rejected == 3 and "current_index = 280" in s.stats()["last_error"]
+    assert caplog.text.count("vessel 1 not saved") == 1 and "current_index = 280" in caplog.text
     s.close()
     again = Store(db)
     assert {r.vid: r.path.current_index for r in again.load()} == {1: 10, 2: 10}  # the last good one
