@@ -30,22 +30,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from dialect.angles import wrap_angle
 from scipy.linalg.lapack import dposv as _dposv
 
 from estimator.errors import EstimatorConfigError, EstimatorShapeError
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Wrap angles (rad) to (-π, π]."""
-    a = np.asarray(a, dtype=float)
-    # Angles already inside (-π, π) are returned as they are (also exactly: the formula
-    # below can move them by an ulp); np.remainder is slow (~10 ns per element), so it
-    # runs only when some angle needs wrapping.
-    inside = np.abs(a) < np.pi
-    if inside.all():
-        return a.copy()
-    # remainder is in [0, 2π), so π - remainder(π - a) is in (-π, π] as the convention wants.
-    return np.where(inside, a, np.pi - np.remainder(np.pi - a, 2.0 * np.pi))
 
 
 _EYES: dict[int, np.ndarray] = {}

@@ -31,6 +31,7 @@ import numpy as np
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.errors import DialectError
+from dialect.modes import RoverMode, mode_name
 from dialect.signing import SignatureVerifier
 from dialect.stream import REJECTED_KINDS, BadFrame, BadKind, Encoder, Frame, FrameParser
 from planner import GeoOrigin, VehicleLimits, load_mission, plan_path
@@ -47,9 +48,7 @@ from .vessel_id import STRIDE, VesselIdError, describe, vessel_id
 SCHEMA_STATE = "oceano.state/1"
 SCHEMA_PATH = "oceano.path/1"
 SCHEMA_LINK = "oceano.link/1"
-ROVER_MODES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 10: "AUTO", 11: "RTL",
-               12: "SMART_RTL", 15: "GUIDED"}
-MODE_AUTO, MODE_HOLD = 10, 4
+MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
 REPLAN_MIN_INTERVAL_S = 0.25
 MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
@@ -798,7 +797,7 @@ class GcsCore:
                 "sysid": v.sysid, "kind": v.kind, "t_s": t, "x_m": x, "y_m": y, "lat_deg": la, "lon_deg": lo,
                 "vx_mps": vx, "vy_mps": vy, "speed_mps": speed, "heading_rad": hdg, "yaw_rate_radps": yaw,
                 "sigma_x_m": sx, "sigma_y_m": sy, "sigma_pos_m": spos, "sigma_heading_rad": shdg,
-                "masked": s.masked, "mode": ROVER_MODES.get(v.mode, str(v.mode)) if v.mode is not None else None,
+                "masked": s.masked, "mode": mode_name(v.mode),
                 "armed": v.armed,
             }
             if v.path is not None:
@@ -1093,7 +1092,7 @@ class GcsCore:
     def _cmd_hold(self, args: dict, now_s: float, mode: int = MODE_HOLD) -> tuple[dict, list[Action]]:
         vid = args["vessel"]
         actions = self.set_mode(vid, mode)
-        return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": [f"mode {ROVER_MODES[mode]}"]}, actions
+        return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": [f"mode {mode_name(mode)}"]}, actions
 
     def _cmd_resume(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
         return self._cmd_hold(args, now_s, MODE_AUTO)
@@ -1140,7 +1139,7 @@ class GcsCore:
     def vessel_status(self, v: Vessel, now_s: float) -> dict:
         rec = self.registry.vessels.get(v.vid)
         out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind,
-               "mode": ROVER_MODES.get(v.mode) if v.mode is not None else None,
+               "mode": mode_name(v.mode),
                "armed": v.armed, "lost": rec.lost if rec else True, "samples": v.samples,
                "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2)}
         if v.path is not None:

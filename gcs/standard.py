@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dialect.angles import wrap_angle
+from dialect.modes import RoverMode
 from dialect.messages import Valid, VesselSample
 from planner import GeoOrigin, to_geodetic, to_local
 
@@ -45,7 +47,7 @@ from .errors import GcsError
 log = logging.getLogger("oceano.gcs.standard")
 
 G = 9.80665
-MODE_HOLD, MODE_AUTO = 4, 10
+MODE_HOLD, MODE_AUTO = int(RoverMode.HOLD), int(RoverMode.AUTO)
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_DO_SET_MODE = 176
@@ -119,11 +121,11 @@ class SampleBuilder:
         vals[2], vals[3] = int(f["vy"]) / 100.0, int(f["vx"]) / 100.0  # NED north/east → ENU east/north
         if self._fresh(self._att, t_ms):
             yaw, yawspeed = self._att.values
-            vals[6] = _wrap(math.pi / 2 - yaw)
+            vals[6] = wrap_angle(math.pi / 2 - yaw)
             vals[7] = -yawspeed
             self.counts["attitude_used"] += 1
         elif int(f.get("hdg", 65535)) != 65535:
-            vals[6] = _wrap(math.pi / 2 - math.radians(int(f["hdg"]) / 100.0))
+            vals[6] = wrap_angle(math.pi / 2 - math.radians(int(f["hdg"]) / 100.0))
             self.counts["hdg_used"] += 1
         if self._fresh(self._imu, t_ms):
             vals[4], vals[5] = self._imu.values
@@ -131,10 +133,6 @@ class SampleBuilder:
         self.counts["positions"] += 1
         return VesselSample.from_readings(t_ms, vals, Valid.ALL)
 
-
-def _wrap(a: float) -> float:
-    w = math.atan2(math.sin(a), math.cos(a))
-    return math.pi if w == -math.pi else w
 
 
 # ------------------------------------------------------------------------------ missions

@@ -104,6 +104,7 @@ class PathUplink:
         self.last_ack_delay_s: float | None = None
         self._first_sent_at: float | None = None
         self.refusals = 0
+        self.acks_clamped = 0  # reports past the path's end, taken only up to it
         self.lowest_index_sent: int | None = None  # in this process: a restart must not go below what was held
 
     @property
@@ -167,11 +168,15 @@ class PathUplink:
                 self.windows_acked = 0
                 self._outstanding = None
             return []
-        self.current_index = max(self.current_index, ack.current_index)
+        # A report past the path's end is not believed beyond it (a confused or forged boat).
+        current, held = min(ack.current_index, self.total - 1), min(ack.held_end, self.total)
+        if (current, held) != (ack.current_index, ack.held_end):
+            self.acks_clamped += 1
+        self.current_index = max(self.current_index, current)
         if ack.result is Result.ACCEPTED or ack.result is Result.GAP:
-            self.held_end = max(ack.held_end, self.current_index) if ack.result is Result.ACCEPTED else ack.held_end
+            self.held_end = max(held, self.current_index) if ack.result is Result.ACCEPTED else held
         if self._outstanding is not None:
-            if ack.held_end >= self._outstanding.end_index:
+            if held >= self._outstanding.end_index:
                 self.windows_acked += 1
                 if self._first_sent_at is not None:
                     self.last_ack_delay_s = now_s - self._first_sent_at

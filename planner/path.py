@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dialect.angles import wrap_angle
+
 from planner.errors import (
     PlannerDuplicateWaypointError,
     PlannerGeometryError,
@@ -45,9 +47,6 @@ REVERSAL_TOLERANCE_RAD = 1e-9
 TURN_MODELS = ("exact", "hermite")
 
 
-def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
-    """Wrap angles to (-π, π]."""
-    return np.pi - np.mod(np.pi - np.asarray(angle_rad, dtype=float), 2.0 * np.pi)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

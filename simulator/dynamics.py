@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dialect.angles import wrap_angle
+
 from simulator.errors import SimulatorParameterError, SimulatorShapeError
 
 G_MPS2 = 9.81
@@ -323,7 +325,3 @@ def integrate(
     return x
 
 
-def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Wrap an angle (rad) to (−π, π]."""
-    w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
-    return float(w) if np.ndim(w) == 0 else w

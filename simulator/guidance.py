@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulator.dynamics import wrap_angle
+from dialect.angles import wrap_angle
 from simulator.errors import SimulatorParameterError, WindowError
 
 

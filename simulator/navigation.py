@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulator.dynamics import wrap_angle
+from dialect.angles import wrap_angle
 from simulator.sensors import FleetReadings, SensorParams
 
 

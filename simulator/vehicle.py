@@ -43,6 +43,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from dialect.modes import RoverMode
 from dialect._generated import oceano as mav
 from dialect.errors import DialectError
 from dialect.messages import (
@@ -63,7 +64,7 @@ from dialect.messages import (
 from dialect.signing import SignatureVerifier, unix_to_ticks
 from dialect.stream import REJECTED_KINDS, Frame, FrameParser
 from planner import GeoOrigin, PlannerError, VehicleLimits, plan_path, to_geodetic, to_local
-from simulator.dynamics import wrap_angle
+from dialect.angles import wrap_angle
 from simulator.errors import SimulatorParameterError, WindowError
 from simulator.guidance import GuidanceOutput, Mode, PathFollower
 from simulator.sensors import SensorReading
@@ -83,20 +84,6 @@ _GLOBAL_FRAMES = frozenset({
 _INT_FRAMES = {mav.MAV_FRAME_GLOBAL: mav.MAV_FRAME_GLOBAL_INT,
                mav.MAV_FRAME_GLOBAL_RELATIVE_ALT: mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                mav.MAV_FRAME_GLOBAL_TERRAIN_ALT: mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
-
-
-class RoverMode(enum.IntEnum):
-    """ArduPilot Rover's ``custom_mode`` numbers."""
-
-    MANUAL = 0
-    ACRO = 1
-    STEERING = 3
-    HOLD = 4
-    LOITER = 5
-    AUTO = 10
-    RTL = 11
-    SMART_RTL = 12
-    GUIDED = 15
 
 
 _HOLDING_MODES = (RoverMode.HOLD, RoverMode.LOITER, RoverMode.GUIDED)

@@ -135,3 +135,13 @@ def test_the_lost_timeout_follows_a_long_cycle() -> None:
         lost += [a for a in core.tick(k * cycle) if type(a).__name__ == "Alive" and not a.alive]
     assert not lost
     assert np.isclose(core.status(0.0)["lost_after_s"], core.registry.lost_after_s)
+
+
+def test_a_path_ack_past_the_paths_end_is_taken_only_up_to_it() -> None:
+    core = GcsCore(CoreConfig())
+    enc = Encoder(3, 1)
+    core.receive("l", "b", enc.encode(dm.split_batches(realistic_samples(5), 5)[0]), 0.0)
+    core.command({"verb": "assign", "vessel": 3, "waypoints": [[0, 0], [60, 0]]}, 0.0)
+    path = core.vessels[3].path
+    core.receive("l", "b", enc.encode(dm.PathAck(path.path_id, 0, 571, 570)), 1.0)
+    assert path.current_index == path.total - 1 and path.held_end == path.total and path.acks_clamped == 1

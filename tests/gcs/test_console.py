@@ -367,7 +367,7 @@ def test_command_cli_exit_codes_follow_the_reply():
     endpoint = free_endpoint()
 
     def handler(payload: dict) -> dict:
-        if payload["verb"] == "fail":
+        if payload.get("fail"):
             raise LookupError(f"sysid={payload.get('sysid')}: no such vessel")
         return {"verb": payload["verb"], "sysid": payload.get("sysid"),
                 "speed_mps": payload.get("speed_mps")}
@@ -377,7 +377,7 @@ def test_command_cli_exit_codes_follow_the_reply():
         base = ("--connect", endpoint, "--fleet", "t")
         ok = subprocess.run(_oceano("command", "hold", "--sysid", "2", "--arg", "speed_mps=1.5",
                                     *base), capture_output=True, text=True, timeout=WAIT_S)
-        failed = subprocess.run(_oceano("command", "fail", "--sysid", "9", *base),
+        failed = subprocess.run(_oceano("command", "hold", "--sysid", "9", "--arg", "fail=true", *base),
                                 capture_output=True, text=True, timeout=WAIT_S)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout) == {"ok": True, "result": {"verb": "hold", "sysid": 2,
