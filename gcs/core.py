@@ -1065,6 +1065,7 @@ class GcsCore:
                  for n, p in sorted(self.plans.items())}
         vessels = self.vessels.values() if vid is None else [self._vessel(vid)]
         parsers = {name: p.stats.as_dict() for name, p in self._parsers.items()}
+        self.stats["duplicate_frames"] = self.registry.duplicate_frames
         return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,
                 "stats": dict(self.stats), "refused": dict(self.refused), "links": parsers,
                 "lost_after_s": self.registry.lost_after_s}
