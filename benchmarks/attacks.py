@@ -11,16 +11,21 @@ the named peer on the same bytes, pymavlink's own ``MAVLink.parse_buffer`` (robu
 ``flood``: ``oceano gcs`` as its own process (no Zenoh; every published state to
 ``--states-out``), ``--boats`` genuine boats sending OCEANO_SAMPLE at 5 Hz from this process,
 one datagram per sample, and an attacker process that floods the same UDP port from its own
-socket for ``--during`` seconds between ``--before`` and ``--after`` seconds of calm. Per
-attack: the genuine boats' published state rate before, during and after the flood, the
-ratio of the during-rate to the same phase of a run without attack (the peer), the samples
-lost, and the p99 of send-to-publication latency. Target: >= 95 % of the baseline rate during
-each flood and nothing lost after it.
+socket for ``--during`` seconds between ``--before`` and ``--after`` seconds of calm. Signed
+scenarios run the GCS with ``--signing-key`` on a fresh key (in a temporary directory, deleted
+after) and sign the genuine boats' frames with it. Per attack: the genuine boats' published
+state rate before, during and after the flood, the ratio of the during-rate to the same phase
+of a run without attack (the peer: the unsigned or the signed "none", whichever matches), the
+samples lost, the p99 of send-to-publication latency, and *forged*: published states the
+attacker made (of an id that is not a genuine boat, or nearer the spoofed position than the
+boat's own track). Target: >= 95 % of the peer's rate during each flood, nothing lost after it,
+nothing forged.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -38,12 +43,21 @@ import numpy as np  # noqa: E402
 
 from dialect._generated import oceano as mav  # noqa: E402
 from dialect.messages import Valid, VesselSample  # noqa: E402
+from dialect.signing import KEY_LEN, create_key_file  # noqa: E402
 from dialect.stream import _MAX_LEN, Encoder, FrameParser  # noqa: E402
 from gcs.demo import free_udp_port  # noqa: E402
 
 DATAGRAM = 65_507
 RATE_HZ = 5.0
 EPOCH_S = 10.0  # sample clocks start 10 s before the run (a first sample time > 0)
+SPOOF_LEAD_S = 2.5  # a spoofed sample claims a time this far ahead of the genuine boat's
+SPOOF_OFFSET_M = 4200.0  # ... and a position this far (east) of the genuine boat's track
+FAKE_IDS = range(100, 108)
+
+
+def track(t_s: float, boat: int) -> tuple[float, float]:
+    """The genuine boat ``boat``'s (0-based) position (x_m, y_m) at sample time ``t_s``."""
+    return 0.4 * t_s, 5.0 * boat
 
 
 # --------------------------------------------------------------------------------- shapes
@@ -110,7 +124,7 @@ import os, socket, sys, time
 kind, rate, seconds, port = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
 sys.path.insert(0, sys.argv[5])
 from benchmarks.attacks import attack_datagrams
-datagrams = attack_datagrams(kind)
+datagrams = attack_datagrams(kind, boats=int(sys.argv[6]), start_s=float(sys.argv[7]), rate=rate, seconds=seconds)
 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
 dest = ("127.0.0.1", port)
@@ -129,24 +143,61 @@ while (now := time.monotonic()) < end:
 print(sent, errors, time.monotonic() - start)
 """
 
-#: name -> (attack kind, datagrams per second)
+@dataclasses.dataclass(frozen=True)
+class Flood:
+    """One scenario: what the attacker sends, how fast, and how the GCS runs."""
+
+    kind: str | None  # attack_datagrams kind; None: no attacker (a peer run)
+    rate: float = 0.0  # datagrams per second
+    signed: bool = False  # GCS with --signing-key, genuine boats sign with it
+    roster: bool = True  # GCS with --roster 1..boats
+
+
 FLOODS = {
-    "none": (None, 0),
-    "random 1 KB x 10 k/s": ("random", 10_000),
-    "65 KB false markers x 200/s": ("markers", 200),
-    "valid HEARTBEATs x 10 k/s": ("valid", 10_000),
+    "none": Flood(None),
+    "none, signed": Flood(None, signed=True),
+    "random 1 KB x 10 k/s": Flood("random", 10_000),
+    "65 KB false markers x 200/s": Flood("markers", 200),
+    "valid HEARTBEATs x 10 k/s": Flood("valid", 10_000),
     # ---- SPOOF / FAKE IDS (admission control in gcs/core.py) --------------------------------
     # "8 fake ids": OCEANO_SAMPLE of system ids 100-107, refused when the GCS runs with a roster
-    # (--roster 1..boats, as every run here does); the genuine boats must not notice.
-    "8 fake ids x 10 k/s": ("fake8", 10_000),
-    # "spoof": frames in a genuine boat's name from another address. Unsigned, nothing at the
-    # boundary tells them apart; a fleet that signs refuses them (BadKind.UNSIGNED/BAD_SIGNATURE).
-    # Not run here: TODO once the core's spoof handling lands, add ("spoof", rate) with signed
-    # boats (--signing-key) and count the genuine states as here.
+    # (--roster 1..boats); the genuine boats must not notice.
+    "8 fake ids x 10 k/s": Flood("fake8", 10_000),
+    # Without a roster only the key keeps them out: unsigned, they are refused as such.
+    "8 fake ids, signed GCS, no roster x 10 k/s": Flood("fake8", 10_000, signed=True, roster=False),
+    # "spoof": frames in the genuine boats' names from another address, 2.5 s ahead and 4.2 km
+    # off. Unsigned, nothing at the boundary tells them apart; a fleet that signs refuses them
+    # (BadKind.UNSIGNED / BAD_SIGNATURE), so no state may ever sit at the spoofed position.
+    "spoof x 1 k/s": Flood("spoof", 1_000, signed=True),
 }
 
 
-def attack_datagrams(kind: str) -> list[bytes]:
+def spoof_datagrams(boats: int, start_s: float, rate: float, seconds: float) -> list[bytes]:
+    """OCEANO_SAMPLEs in the names of boats 1..``boats``, one per ``1 / rate`` s from ``start_s``
+    (s after the genuine boats' first sample), alternately unsigned and signed with a key the GCS
+    does not hold. Each claims the time the genuine boat will reach ``SPOOF_LEAD_S`` later, and a
+    position ``SPOOF_OFFSET_M`` off its track; a signed one's timestamp leads the clock by as
+    much (well inside the GCS's ``max_lead_s``, so only the key can refuse it)."""
+    wall0 = time.time()
+    n = int(rate * (seconds + 1))  # one more second: the pool must not wrap back in time
+    now = [wall0]
+    wrong_key = os.urandom(KEY_LEN)
+    unsigned = [Encoder(s, 1) for s in range(1, boats + 1)]
+    signed = [Encoder(s, 1, signing_key=wrong_key, clock=lambda: now[0]) for s in range(1, boats + 1)]
+    out = []
+    for i in range(n):
+        b = i % boats
+        t_s = start_s + i / rate + SPOOF_LEAD_S
+        x, y = track(t_s, b)
+        now[0] = wall0 + i / rate + SPOOF_LEAD_S
+        enc = (unsigned if i % 2 == 0 else signed)[b]
+        out.append(enc.encode(VesselSample(int(round((t_s + EPOCH_S) * 1000)), x + SPOOF_OFFSET_M, y, 0.4, 0.0,
+                                           0.0, 0.0, 0.0, 0.0, Valid.ALL)))
+    return out
+
+
+def attack_datagrams(kind: str, *, boats: int = 5, start_s: float = 0.0, rate: float = 1000.0,
+                     seconds: float = 1.0) -> list[bytes]:
     """A pool of attack datagrams of one kind (cycled through by the attacker)."""
     rng = np.random.default_rng(1)
     if kind == "random":
@@ -158,9 +209,11 @@ def attack_datagrams(kind: str) -> list[bytes]:
         return [enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
                 for _ in range(256)]
     if kind == "fake8":
-        encs = [Encoder(100 + k, 1) for k in range(8)]
+        encs = [Encoder(s, 1) for s in FAKE_IDS]
         return [encs[i % 8].encode(VesselSample(1000 + i, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL))
                 for i in range(256)]
+    if kind == "spoof":
+        return spoof_datagrams(boats, start_s, rate, seconds)
     raise ValueError(f"attack kind {kind!r}")
 
 
@@ -181,21 +234,32 @@ def _wait_started(pid: int, timeout_s: float = 60.0) -> None:
     raise SystemExit(f"the GCS (pid {pid}) was still busy starting after {timeout_s:g} s")
 
 
-def flood_run(name: str, kind: str | None, rate: float, *, boats: int, before_s: float, during_s: float,
-              after_s: float) -> dict:
+def flood_run(name: str, flood: Flood, *, boats: int, before_s: float, during_s: float, after_s: float) -> dict:
+    with tempfile.TemporaryDirectory(prefix="oceano-attacks-") as tmp:
+        return _flood_run(name, flood, Path(tmp), boats=boats, before_s=before_s, during_s=during_s,
+                          after_s=after_s)
+
+
+def _flood_run(name: str, flood: Flood, tmp: Path, *, boats: int, before_s: float, during_s: float,
+               after_s: float) -> dict:
+    kind, rate = flood.kind, flood.rate
     port = free_udp_port()
-    out = Path(tempfile.gettempdir()) / f"oceano-attacks-{os.getpid()}.jsonl"
-    out.unlink(missing_ok=True)
-    roster = ",".join(str(s) for s in range(1, boats + 1))
-    gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", "--link", f"udpin:127.0.0.1:{port}",
-                            "--no-zenoh", "--states-out", str(out), "--lost-after", "30", "--roster", roster],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    out = tmp / "states.jsonl"
+    cmd = [sys.executable, "-m", "gcs.cli", "gcs", "--link", f"udpin:127.0.0.1:{port}", "--no-zenoh",
+           "--states-out", str(out), "--lost-after", "30"]
+    if flood.roster:
+        cmd += ["--roster", ",".join(str(s) for s in range(1, boats + 1))]
+    key = None
+    if flood.signed:
+        key = create_key_file(tmp / "fleet.key")
+        cmd += ["--signing-key", str(tmp / "fleet.key")]
+    gcs = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     root = str(Path(__file__).resolve().parents[1])
     attacker = None
     try:
         _wait_started(gcs.pid)
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        encs = [Encoder(s, 1) for s in range(1, boats + 1)]
+        encs = [Encoder(s, 1, signing_key=key) for s in range(1, boats + 1)]
         total_s = before_s + during_s + after_s
         period = 1.0 / RATE_HZ
         plan = []  # (offset_s, boat, time_boot_ms)
@@ -208,12 +272,12 @@ def flood_run(name: str, kind: str | None, rate: float, *, boats: int, before_s:
         for offset_s, b, t_ms in plan:
             if attacker is None and kind is not None and offset_s >= before_s:
                 attacker = subprocess.Popen([sys.executable, "-c", ATTACKER, kind, str(rate), str(during_s), str(port),
-                                             root], stdout=subprocess.PIPE, text=True)
+                                             root, str(boats), repr(offset_s)], stdout=subprocess.PIPE, text=True)
             delay = start + offset_s - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
-            x = 0.4 * t_ms / 1000
-            frame = encs[b].encode(VesselSample(t_ms, x, 5.0 * b, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL))
+            x, y = track(t_ms / 1000 - EPOCH_S, b)
+            frame = encs[b].encode(VesselSample(t_ms, x, y, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL))
             sent_wall[(b + 1, t_ms)] = time.time()
             sock.sendto(frame, ("127.0.0.1", port))
         attack = {"sent": 0}
@@ -227,8 +291,17 @@ def flood_run(name: str, kind: str | None, rate: float, *, boats: int, before_s:
         gcs.terminate()
         gcs.wait(15)
     states = [json.loads(line) for line in out.read_text().splitlines()] if out.exists() else []
-    out.unlink(missing_ok=True)
-    states = [p for p in states if p.get("schema") == "oceano.state/1" and 1 <= p["sysid"] <= boats]
+    states = [p for p in states if p.get("schema") == "oceano.state/1"]
+    # What the attacker made: a vessel that is not a genuine boat, or a genuine boat's state
+    # nearer the spoofed position than its own track.
+    foreign = [p for p in states if not 1 <= p["sysid"] <= boats]
+    states = [p for p in states if 1 <= p["sysid"] <= boats]
+    off_m = []
+    for p in states:
+        x, y = track(p["t_s"] - EPOCH_S, p["sysid"] - 1)
+        off_m.append(float(np.hypot(p["x_m"] - x, p["y_m"] - y)))
+    spoofed = sum(d > SPOOF_OFFSET_M / 2 for d in off_m)
+    states = [p for p, d in zip(states, off_m) if d <= SPOOF_OFFSET_M / 2]  # the rates are the genuine ones
     # Phases by publication time (wall_s, from the run's start): the rate the operators saw.
     pub = np.array([p["wall_s"] - wall0 for p in states])
     phases = {"before": (0.5, before_s), "during": (before_s, before_s + during_s),
@@ -240,31 +313,45 @@ def flood_run(name: str, kind: str | None, rate: float, *, boats: int, before_s:
     for k, (a, b) in phases.items():
         keys = [key for key in sent_wall if a <= (key[1] / 1000 - EPOCH_S) < b]
         lost[k] = sum(key not in got for key in keys)
-    return {"attack": name, "rates": rates, "lost": lost, "sent": len(sent_wall), "received": len(got & set(sent_wall)),
+    return {"attack": name, "signed": flood.signed, "rates": rates, "lost": lost, "sent": len(sent_wall),
+            "received": len(got & set(sent_wall)), "forged": len(foreign) + spoofed,
+            "foreign_ids": sorted({p["sysid"] for p in foreign}), "max_off_track_m": max(off_m, default=0.0),
             "p99_ms": float(np.percentile(lat, 99) * 1000) if lat else float("nan"), "attacker": attack}
 
 
 def flood_section(boats: int, before_s: float, during_s: float, after_s: float, only: list[str] | None) -> list[dict]:
-    rows = []
-    for name, (kind, rate) in FLOODS.items():
-        if only and name != "none" and not any(o in name for o in only):
-            continue
-        rows.append(flood_run(name, kind, rate, boats=boats, before_s=before_s, during_s=during_s, after_s=after_s))
-    base = rows[0]["rates"]
+    chosen = {name: f for name, f in FLOODS.items()
+              if not only or f.kind is None or any(o in name for o in only)}
+    # Only the peers the chosen attacks are compared with (the unsigned one at least, as before).
+    chosen = {name: f for name, f in chosen.items()
+              if f.kind is not None or not f.signed or any(g.signed for g in chosen.values() if g.kind is not None)}
+    rows = [flood_run(name, f, boats=boats, before_s=before_s, during_s=during_s, after_s=after_s)
+            for name, f in chosen.items()]
+    peer = {r["signed"]: r["rates"] for r in rows if FLOODS[r["attack"]].kind is None}
     print(f"flood: {boats} boats x {RATE_HZ:g} Hz OCEANO_SAMPLE, one datagram each, {before_s:g} s calm, "
-          f"{during_s:g} s flood, {after_s:g} s calm; peer = the same run without attack")
-    head = (f"{'attack':<29} {'sent/s':>7} {'before/s':>8} {'during/s':>8} {'after/s':>7} {'during/peer':>11} "
-            f"{'lost b/d/a':>11} {'p99 ms':>7}")
+          f"{during_s:g} s flood, {after_s:g} s calm; peer = the same run without attack, signed or not as the "
+          f"attack's; forged = published states the attacker made")
+    width = max(len(r["attack"]) for r in rows)
+    head = (f"{'attack':<{width}} {'signed':>6} {'sent/s':>7} {'before/s':>8} {'during/s':>8} {'after/s':>7} "
+            f"{'during/peer':>11} {'lost b/d/a':>11} {'p99 ms':>7} {'forged':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
         a = r["attacker"]
         lost = r["lost"]
-        print(f"{r['attack']:<29} {a.get('rate', 0):7.0f} {r['rates']['before']:8.1f} {r['rates']['during']:8.1f} "
-              f"{r['rates']['after']:7.1f} {r['rates']['during'] / base['during']:11.0%} "
-              f"{lost['before']:>3}/{lost['during']:>3}/{lost['after']:>3} {r['p99_ms']:7.1f}")
-    ok = all(r["rates"]["during"] >= 0.95 * base["during"] and r["lost"]["after"] == 0 for r in rows)
-    print(f"target (>= 95 % of the peer's rate during every flood, nothing lost after): {'yes' if ok else 'NO'}")
+        r["during_peer"] = r["rates"]["during"] / peer[r["signed"]]["during"]
+        print(f"{r['attack']:<{width}} {'yes' if r['signed'] else 'no':>6} {a.get('rate', 0):7.0f} "
+              f"{r['rates']['before']:8.1f} {r['rates']['during']:8.1f} {r['rates']['after']:7.1f} "
+              f"{r['during_peer']:11.0%} {lost['before']:>3}/{lost['during']:>3}/{lost['after']:>3} "
+              f"{r['p99_ms']:7.1f} {r['forged']:6d}")
+    for r in rows:
+        if r["forged"] or r["foreign_ids"]:
+            print(f"  {r['attack']}: states of ids {r['foreign_ids']}, furthest {r['max_off_track_m']:.0f} m off track")
+    print(f"furthest genuine state from its boat's track: {max(r['max_off_track_m'] for r in rows):.2f} m "
+          f"(a spoofed one would be ~{SPOOF_OFFSET_M:.0f} m off)")
+    ok = all(r["during_peer"] >= 0.95 and r["lost"]["after"] == 0 and r["forged"] == 0 for r in rows)
+    print(f"target (>= 95 % of the peer's rate during every flood, nothing lost after, nothing forged): "
+          f"{'yes' if ok else 'NO'}")
     return rows
 
 
