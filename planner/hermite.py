@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from planner.path import PathPieces, TurnRecord
+from planner.pieces import PathPieces, TurnRecord
 
 
 def apply_hermite(
