@@ -77,7 +77,7 @@ from typing import Any
 from planner import GeoOrigin
 
 from .errors import GcsError
-from .urls import LinkUrlError, parse_url
+from .link.urls import LinkUrlError, parse_url
 from .vessel_id import MAX_NETWORK, VesselIdError
 from .vessel_id import check as check_vessel
 

@@ -32,7 +32,7 @@ from .errors import GcsError
 from .linkplan import price_batches
 from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
 from .tlog import TlogWriter
-from .transport import Link, UdpLink, is_datagram, open_link
+from .link.transports import Link, UdpLink, is_datagram, open_link
 from .uplink import UplinkTiming
 from .vessel_id import split, vessel_id
 

@@ -12,7 +12,7 @@ from gcs.config import ConfigError, config_from_dict, load_config
 from gcs.linkplan import LinkPlanError, VesselTraffic, batch_frame_bytes, plan_channel, price_batches
 from gcs.registry import DuplicateSysid, Registry, VesselLost
 from gcs.tlog import TlogError, TlogWriter, read_tlog
-from gcs.urls import LinkUrlError, parse_url
+from gcs.link.urls import LinkUrlError, parse_url
 
 
 @pytest.mark.parametrize("n", [1, 3, 5, 8, 12])

@@ -7,7 +7,7 @@ import socket
 
 import pytest
 
-from gcs.transport import TransportError, UdpLink, open_link
+from gcs.link.transports import TransportError, UdpLink, open_link
 
 
 def test_a_burst_reaches_the_callback_in_one_wake_up_and_replies_go_to_the_sender() -> None:

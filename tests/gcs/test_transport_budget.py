@@ -6,7 +6,7 @@ import asyncio
 import socket
 import time
 
-from gcs.transport import UdpLink, open_link
+from gcs.link.transports import UdpLink, open_link
 
 COST_S = 0.001  # what the callback spends per datagram (a busy wait: it must not yield)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .errors import GcsError
+from gcs.errors import GcsError
 
 
 class LinkUrlError(GcsError, ValueError):

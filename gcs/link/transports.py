@@ -2,8 +2,9 @@
 
 A transport moves bytes and nothing else: it hands every datagram (or serial read) to a
 callback with the peer address and sends bytes where it is told. Parsing, vessel state and
-logging live in the sans-IO cores. The SITL boat uses these transports too, so the project has
-one implementation of MAVLink link URLs.
+logging live in the sans-IO cores. Every process shell that opens a link (the GCS service, the
+SITL fleet and the radio relay in :mod:`gcs.sitl`) opens it here; the URLs they name are parsed
+by :func:`gcs.link.urls.parse_url` alone.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from .errors import GcsError
-from .urls import LinkUrl, parse_url
+from gcs.errors import GcsError
+from gcs.link.urls import LinkUrl, parse_url
 
 Address = tuple[str, int] | str
 OnData = Callable[[bytes, Address], None]
