@@ -1,7 +1,7 @@
 """Link faults: missions, fused accuracy, window delivery and lost-boat detection per fault.
 
 Runs the GCS core, the SITL boats and the radio model in one process on a simulated clock
-(:mod:`simulator.harness`) over a sweep of link faults: random frame loss 0-30 %, time-based
+(:mod:`gcs.sitl.harness`) over a sweep of link faults: random frame loss 0-30 %, time-based
 Gilbert–Elliott bursts of mean 2 s and 10 s, bit error rates 1e-5 to 1e-3, duplicated and
 reordered frames. Per case it reports the fused position RMSE against truth, the missions
 completed, the sub-waypoint window delivery time (first send to acknowledgement) and the time
@@ -24,10 +24,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gcs.core import Alive, CoreConfig, GcsCore  # noqa: E402
+from gcs.sitl.harness import Harness, truth_at  # noqa: E402
 from planner import GeoOrigin, bundled_mission_path, load_mission  # noqa: E402
-from simulator.harness import Harness, truth_at  # noqa: E402
+from simulator.fleet import SimFleet  # noqa: E402
 from simulator.radio import GilbertElliott, RadioChannel, RadioParams  # noqa: E402
-from simulator.vehicle_io import SimFleet  # noqa: E402
 
 ROUTE = [[0.0, 0.0], [120.0, 0.0], [120.0, 60.0]]
 CASES = [

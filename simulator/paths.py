@@ -1,11 +1,12 @@
 """Reference paths for testing the guidance, and the cross-track error metric.
 
-Until the planner's output is at hand, path following is checked on paths built here:
+The guidance's own tests and benchmark follow paths built here, independent of the planner:
 straight legs joined by circular arcs of a given radius (≥ 8 m for the default boat),
 sampled evenly in arc length. They use the same plain arrays as planner output
 (``x_m``, ``y_m``, ``speed_mps``, ``heading_rad``, ``curvature_1pm``), so the follower
 cannot tell them apart. The arcs have a curvature step at each end, which is harder to
-follow than the planner's Euler spirals, so a pass here is a conservative check.
+follow than the planner's Euler spirals, so a pass here is a conservative check; the
+planner's own paths are followed in the vehicle and Limfjord tests.
 """
 
 from __future__ import annotations

@@ -58,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
 
     from simulator.errors import SimulatorError
     from simulator.radio import RadioParams
-    from simulator.radio_relay import serve, stats_report
+    from gcs.sitl.relay import serve
+    from simulator.radio_relay import stats_report
 
     try:
         params = RadioParams(baud=args.baud, loss_p=args.loss, burst=_burst(args.burst),

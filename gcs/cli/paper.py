@@ -33,7 +33,7 @@ def _trajectory(duration_s: float, seed: int):
     import numpy as np
 
     from planner import bundled_mission_path, load_mission
-    from simulator.vehicle_io import SimFleet
+    from simulator.fleet import SimFleet
 
     mission = load_mission(bundled_mission_path())
     sim = SimFleet(1, mission.origin, mission=mission, seed=seed)

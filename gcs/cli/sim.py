@@ -7,7 +7,7 @@ listens (every boat from its own source port); ``--gcs udpin:HOST:PORT`` makes b
 listen on ``PORT + k``; ``--gcs serial:DEVICE:BAUD`` puts all boats on one serial port.
 ``--duration`` counts simulated seconds. At exit ``--plot DIR`` draws each boat's track,
 speed and heading into ``DIR/boat<sysid>/`` and ``--truth-out FILE`` writes each boat's true
-track (``.npz``, or JSON lines for ``.jsonl``; see :meth:`simulator.vehicle_io.SimFleet.truth_arrays`).
+track (``.npz``, or JSON lines for ``.jsonl``; see :meth:`simulator.fleet.SimFleet.truth_arrays`).
 
 All times are simulated seconds (the boat's 1 Hz heartbeat, sample rates, airtime at
 ``--baud``, the link plan's cycle and slot, ``--gcs-timeout``), which suits a GCS that runs
@@ -146,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
     from simulator.errors import SimulatorError
     from simulator.guidance import GuidanceParams
     from simulator.vehicle import VehicleConfig
-    from simulator.vehicle_io import SimFleet, serve
+    from gcs.sitl.vehicle_io import serve
+    from simulator.fleet import SimFleet
 
     try:
         mission = load_mission(args.mission) if args.mission else None

@@ -2,7 +2,7 @@
 
 Two versions: a real ``oceano sim --signing-key FILE`` process on loopback UDP, attacked from
 its own socket with unsigned, wrongly signed and replayed frames; and the whole system in one
-process (:mod:`simulator.harness`) where a signing GCS sails a signed boat through a mission
+process (:mod:`gcs.sitl.harness`) where a signing GCS sails a signed boat through a mission
 while forged frames go on the radio.
 """
 
@@ -186,10 +186,10 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
 
 def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames() -> None:
     from gcs.core import CoreConfig, GcsCore, Send
+    from gcs.sitl.harness import Harness
     from planner import GeoOrigin
-    from simulator.harness import Harness
+    from simulator.fleet import SimFleet
     from simulator.radio import RadioChannel, RadioParams
-    from simulator.vehicle_io import SimFleet
 
     key = bytes(range(64, 96))
     origin = GeoOrigin(57.0525, 9.9270)

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from gcs.core import Alive, CoreConfig, GcsCore
+from gcs.sitl.harness import Harness, truth_at
 from planner import GeoOrigin
-from simulator.harness import Harness, truth_at
+from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-from simulator.vehicle_io import SimFleet
 
 ORIGIN = GeoOrigin(57.0525, 9.9270)
 ROUTE = [[0.0, 0.0], [120.0, 0.0], [120.0, 60.0]]

@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.core import CoreConfig, GcsCore
+from gcs.sitl.harness import Harness, truth_at
 from planner import bundled_mission_path, load_mission
-from simulator.harness import Harness, truth_at
+from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-from simulator.vehicle_io import SimFleet
 
 
 def test_three_boats_complete_the_limfjord_mission_over_a_lossy_link() -> None:

@@ -15,10 +15,10 @@ from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow
 from dialect.stream import Encoder, Frame, FrameParser
 from planner import bundled_mission_path, load_mission, plan_mission
 from simulator.clock import SimClock
+from simulator.fleet import SimFleet
 from simulator.guidance import Mode
 from simulator.paths import cross_track_error
 from simulator.vehicle import RoverMode
-from simulator.vehicle_io import SimFleet
 
 
 def test_limfjord_mission_in_windows_is_followed_within_half_a_metre_rms():

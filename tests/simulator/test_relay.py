@@ -6,9 +6,10 @@ import socket
 import pytest
 
 from gcs.cli import build_parser
+from gcs.sitl.relay import Endpoint, serve
 from simulator.errors import RelayError
 from simulator.radio import RadioParams
-from simulator.radio_relay import Endpoint, serve, stats_report
+from simulator.radio_relay import stats_report
 
 
 def _sock():

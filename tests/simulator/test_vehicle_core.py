@@ -23,9 +23,9 @@ from dialect.messages import (
 )
 from dialect.stream import Encoder, Frame, FrameParser
 from planner import GeoOrigin
+from simulator.fleet import SimFleet
 from simulator.guidance import GuidanceParams
 from simulator.vehicle import RoverMode, VehicleConfig
-from simulator.vehicle_io import SimFleet
 
 ORIGIN = GeoOrigin(57.0525, 9.9270)
 

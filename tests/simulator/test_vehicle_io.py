@@ -14,10 +14,11 @@ import pytest
 
 from dialect._generated import oceano as mav
 from dialect.stream import Encoder, Frame, FrameParser
+from gcs.sitl.vehicle_io import serve
 from planner import GeoOrigin, bundled_mission_path, load_mission, plan_mission
 from simulator.clock import PacedClock
+from simulator.fleet import SimFleet
 from simulator.paths import cross_track_error
-from simulator.vehicle_io import SimFleet, serve
 
 from tests.procs import free_udp_port, sim_process
 

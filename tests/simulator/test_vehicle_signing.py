@@ -17,9 +17,9 @@ from dialect.signing import SignatureVerifier
 from dialect.stream import Encoder, Frame, FrameParser
 from planner import GeoOrigin
 from simulator.errors import SimulatorParameterError
+from simulator.fleet import SimFleet
 from simulator.guidance import GuidanceParams
 from simulator.vehicle import RoverMode, VehicleConfig
-from simulator.vehicle_io import SimFleet
 
 ORIGIN = GeoOrigin(57.0525, 9.9270)
 FLEET = bytes(range(32))

@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-from simulator.vehicle_io import SimFleet
+
+from gcs.core import Publish, Send
 
 
 @dataclass
@@ -82,8 +84,6 @@ class Harness:
                     core.receive(data, self.t_s)
 
     def run(self, duration_s: float) -> HarnessStats:
-        from gcs.core import Publish, Send
-
         end = self.t_s + duration_s
         while self.t_s < end - 1e-9:
             self.t_s = round(self.t_s + self.dt_s, 9)

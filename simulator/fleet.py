@@ -1,23 +1,23 @@
 """The SITL fleet as MAVLink vehicles: N :class:`~simulator.vehicle.VehicleCore` on one Fleet.
 
-:class:`SimFleet` is still sans-IO: it owns one :class:`simulator.boat.Fleet` and one
-vehicle core per boat, steps the physics tick by tick up to a time it is given and hands
-each core its boat's sensor reading and navigation estimate, so a test can run it on a
-:class:`~simulator.clock.SimClock` and feed the cores bytes directly. :func:`serve` is the
-thin asyncio transport: it opens one link per boat with :func:`gcs.transport.open_link`
-(``udpout:HOST:PORT``: every boat its own socket and source port, all sending to the GCS;
-``udpin:HOST:PORT``: boat ``k`` listens on ``PORT + k``; ``serial:DEV:BAUD``: all boats
-share the port, as boats share a radio modem) and drives the fleet on a
-:class:`~simulator.clock.PacedClock`.
+:class:`SimFleet` is sans-IO: it owns one :class:`simulator.boat.Fleet` and one vehicle core
+per boat, steps the physics tick by tick up to a time it is given and hands each core its
+boat's sensor reading and navigation estimate, so a test can run it on a
+:class:`~simulator.clock.SimClock` and feed the cores bytes directly. :func:`drive` runs it on
+a :class:`~simulator.clock.PacedClock` over links that are already open (a :class:`BoatLink`
+per boat: bytes out, and whether anybody listens yet); what arrives on a link is handed to
+``core.receive`` by whoever opened it. Opening sockets and serial ports is the process shell's
+business (:mod:`gcs.sitl.vehicle_io`), so the simulator knows no URL and no transport.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -195,92 +195,57 @@ class SimFleet:
         return files
 
 
-def _link_urls(gcs_url: str, n: int) -> list[str]:
-    from gcs.urls import parse_url
+class BoatLink(Protocol):
+    """An opened link as :func:`drive` needs it."""
 
-    u = parse_url(gcs_url)
-    if u.scheme == "udpin":
-        return [f"udpin:{u.host}:{u.port + k if u.port else 0}" for k in range(n)]
-    if u.scheme == "udpout":
-        return [f"udpout:{u.host}:{u.port}"] * n
-    return [str(u)]
+    @property
+    def ready(self) -> bool:
+        """False while nobody can be sent to (a listening link that has heard no peer yet)."""
+
+    def send(self, data: bytes) -> object:
+        """Send one frame (a datagram, or bytes on a stream)."""
 
 
-async def serve(sim: SimFleet, gcs_url: str, clock: PacedClock, stop: asyncio.Event, *,
-                duration_s: float | None = None,
-                on_ready: Callable[[list[tuple[str, object]]], None] | None = None,
-                max_wait_wall_s: float = 0.01) -> None:
-    """Run ``sim`` against a GCS until ``stop`` is set (or ``duration_s`` of simulated time).
+async def drive(sim: SimFleet, links: Sequence[BoatLink], clock: PacedClock, stop: asyncio.Event, *,
+                duration_s: float | None = None, max_wait_wall_s: float = 0.01) -> None:
+    """Run ``sim`` over opened ``links`` (one per boat, in the order of ``sim.cores``) until
+    ``stop`` is set (or ``duration_s`` of simulated time).
 
     Parameters
     ----------
     sim : SimFleet
-    gcs_url : str
-        ``udpout:HOST:PORT``, ``udpin:HOST:PORT`` or ``serial:DEVICE:BAUD``.
+    links : sequence of BoatLink
+        Boat ``k`` sends on ``links[k]``; boats that share a medium may share one link.
     clock : PacedClock
         Simulated time; the physics is stepped to it.
     stop : asyncio.Event
     duration_s : float, optional
-        Stop when the clock reaches ``sim.t_s + duration_s`` at the start.
-    on_ready : callable, optional
-        Called with ``[(url, local address), ...]`` once the links are open.
+        Stop when the clock reaches ``clock.now() + duration_s`` at the start.
     max_wait_wall_s : float
         Longest wall-clock pause between two turns of the loop.
-
-    Raises
-    ------
-    gcs.transport.TransportError, gcs.urls.LinkUrlError
-        When a link cannot be opened.
     """
-    from gcs.transport import SerialLink, open_link
-
-    urls = _link_urls(gcs_url, len(sim.cores))
-    links = []
-    try:
-        if len(urls) == 1 and len(sim.cores) > 1:
-            def on_shared(data: bytes, addr: object) -> None:
-                now = clock.now()
-                for core in sim.cores:
-                    core.receive(data, now)
-
-            link = await open_link(urls[0], on_shared)
-            links = [link] * len(sim.cores)
-        else:
-            for core, url in zip(sim.cores, urls):
-                def on_data(data: bytes, addr: object, core: VehicleCore = core) -> None:
-                    core.receive(data, clock.now())
-
-                links.append(await open_link(url, on_data))
-        if on_ready is not None:
-            ready = []
-            for url, link in zip(urls * len(sim.cores) if len(urls) == 1 else urls, links):
-                ready.append((url, link.url.device if isinstance(link, SerialLink) else link.local_address))
-            on_ready(ready)
-        t_end = None if duration_s is None else clock.now() + duration_s
-        # Frames may leave this much (wall time) before they are due: the loop cannot wake
-        # more precisely than the event loop's timers, and a sped-up clock must still fill
-        # the channel. Kept small, since an early frame may start before its slot.
-        horizon_wall_s = 0.001
-        while not stop.is_set():
-            now = clock.now()
-            if t_end is not None and now >= t_end:
-                break
-            sim.advance_to(now)
-            wake = sim.t_s
-            for core, link in zip(sim.cores, links):
-                if getattr(link, "url", None) is not None and link.url.scheme == "udpin" and link.last_peer is None:
-                    continue  # nobody to talk to yet: keep the frames queued
-                for frame in core.poll(now, horizon_s=horizon_wall_s * clock.speed):
-                    link.send(frame)
-                wake = min(wake, core.next_wakeup_s(now))
-            delay = min(max(clock.wall_delay_s(wake), 0.0005), max_wait_wall_s)
-            try:
-                await asyncio.wait_for(stop.wait(), delay)
-            except (asyncio.TimeoutError, TimeoutError):
-                pass
-    finally:
-        for link in dict.fromkeys(links):
-            link.close()
+    t_end = None if duration_s is None else clock.now() + duration_s
+    # Frames may leave this much (wall time) before they are due: the loop cannot wake
+    # more precisely than the event loop's timers, and a sped-up clock must still fill
+    # the channel. Kept small, since an early frame may start before its slot.
+    horizon_wall_s = 0.001
+    while not stop.is_set():
+        now = clock.now()
+        if t_end is not None and now >= t_end:
+            break
+        sim.advance_to(now)
+        wake = sim.t_s
+        for core, link in zip(sim.cores, links):
+            if not link.ready:
+                continue  # nobody to talk to yet: keep the frames queued
+            for frame in core.poll(now, horizon_s=horizon_wall_s * clock.speed):
+                link.send(frame)
+            wake = min(wake, core.next_wakeup_s(now))
+        delay = min(max(clock.wall_delay_s(wake), 0.0005), max_wait_wall_s)
+        try:
+            await asyncio.wait_for(stop.wait(), delay)
+        except (asyncio.TimeoutError, TimeoutError):
+            pass
 
 
-__all__ = ["SimFleet", "serve"]
+__all__ = ["BoatLink", "SimFleet", "drive"]

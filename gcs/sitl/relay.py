@@ -1,0 +1,133 @@
+"""``oceano link``'s shell: real UDP on both sides, the radio model in between.
+
+:class:`simulator.radio_relay.RelayCore` decides what the radio delivers and when; :func:`serve`
+binds or connects the two endpoints, hands the core every datagram with the wall-clock time it
+arrived, sends what the core releases and stops on an event. Endpoints are link URLs as pymavlink
+writes them (parsed by :func:`gcs.link.urls.parse_url`): ``udpin:HOST:PORT`` listens (peers are
+learnt from what arrives), ``udpout:HOST:PORT`` sends to a fixed peer from an ephemeral port.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+
+from simulator.errors import RelayError
+from simulator.radio import BOATS, GCS, RadioChannel, RadioParams
+from simulator.radio_relay import Address, RelayCore
+
+from gcs.link.urls import LinkUrl, LinkUrlError, parse_url
+
+
+class Endpoint(LinkUrl):
+    """One side of the relay: a ``udpin`` or ``udpout`` link URL."""
+
+    @classmethod
+    def parse(cls, url: str) -> Endpoint:
+        """Parse a relay side; raises :class:`~simulator.errors.RelayError` (UDP only)."""
+        try:
+            link = parse_url(url)
+        except LinkUrlError as exc:
+            raise RelayError(f"{exc} (a relay side is udpin:HOST:PORT or udpout:HOST:PORT)") from None
+        if link.scheme not in ("udpin", "udpout"):
+            raise RelayError(f"endpoint {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+        return cls(link.scheme, link.host, link.port)
+
+
+class _Side(asyncio.DatagramProtocol):
+    def __init__(self, side: str, on_datagram: Callable[[str, Address, bytes], None]) -> None:
+        self.side = side
+        self.on_datagram = on_datagram
+        self.transport: asyncio.DatagramTransport | None = None
+
+    def connection_made(self, transport) -> None:  # type: ignore[override]
+        self.transport = transport
+
+    def datagram_received(self, data: bytes, addr) -> None:  # type: ignore[override]
+        self.on_datagram(self.side, (addr[0], addr[1]), data)
+
+    def error_received(self, exc: Exception) -> None:  # type: ignore[override]
+        # ICMP port-unreachable from a peer that is not up yet: a radio would not notice.
+        pass
+
+
+async def _open(loop: asyncio.AbstractEventLoop, ep: Endpoint, side: str, cb) -> tuple[asyncio.DatagramTransport, _Side]:
+    try:
+        if ep.scheme == "udpin":
+            return await loop.create_datagram_endpoint(lambda: _Side(side, cb), local_addr=(ep.host, ep.port))
+        return await loop.create_datagram_endpoint(lambda: _Side(side, cb), local_addr=("0.0.0.0", 0))
+    except OSError as exc:
+        raise RelayError(f"{side} side {ep.scheme}:{ep.host}:{ep.port}: {exc}") from exc
+
+
+async def serve(
+    boats_side: str,
+    gcs_side: str,
+    params: RadioParams | None = None,
+    *,
+    seed: int = 0,
+    stop: asyncio.Event | None = None,
+    on_ready: Callable[[dict[str, Address]], None] | None = None,
+    wall: Callable[[], float] = time.monotonic,
+) -> RelayCore:
+    """Run the relay until ``stop`` is set; return the core (its channel holds the stats).
+
+    Parameters
+    ----------
+    boats_side, gcs_side : str
+        Endpoint URLs.
+    params : RadioParams
+    seed : int
+    stop : asyncio.Event, optional
+        Set it to stop; without it the relay runs until cancelled.
+    on_ready : callable, optional
+        Called with the local addresses ``{"boats": (host, port), "gcs": (host, port)}``
+        once both sockets are open (useful with port 0).
+    wall : callable
+        Monotonic clock (s) that drives the radio model.
+    """
+    ep_b, ep_g = Endpoint.parse(boats_side), Endpoint.parse(gcs_side)
+    core = RelayCore(
+        RadioChannel(params, seed),
+        gcs_peer=(ep_g.host, ep_g.port) if ep_g.scheme == "udpout" else None,
+        boats_peer=(ep_b.host, ep_b.port) if ep_b.scheme == "udpout" else None,
+    )
+    loop = asyncio.get_running_loop()
+    t0 = wall()
+    wake = asyncio.Event()
+
+    def on_datagram(side: str, addr: Address, data: bytes) -> None:
+        core.datagram_received(wall() - t0, side, addr, data)
+        wake.set()
+
+    tb, pb = await _open(loop, ep_b, BOATS, on_datagram)
+    try:
+        tg, pg = await _open(loop, ep_g, GCS, on_datagram)
+    except BaseException:
+        tb.close()
+        raise
+    transports = {BOATS: tb, GCS: tg}
+    stop = asyncio.Event() if stop is None else stop
+    try:
+        if on_ready is not None:
+            on_ready({BOATS: tb.get_extra_info("sockname")[:2], GCS: tg.get_extra_info("sockname")[:2]})
+        stop_task = asyncio.ensure_future(stop.wait())
+        while not stop.is_set():
+            for side, addr, data in core.poll(wall() - t0):
+                transports[side].sendto(data, addr)
+            nxt = core.next_event_s()
+            timeout = None if nxt is None else max(0.0, nxt - (wall() - t0))
+            wake.clear()
+            wake_task = asyncio.ensure_future(wake.wait())
+            await asyncio.wait({wake_task, stop_task}, timeout=timeout,
+                               return_when=asyncio.FIRST_COMPLETED)
+            wake_task.cancel()
+        stop_task.cancel()
+    finally:
+        tb.close()
+        tg.close()
+    return core
+
+
+__all__ = ["Endpoint", "serve"]
