@@ -6,21 +6,26 @@ wall clock in; :meth:`FleetView.render` turns the latest state, link and path of
 vessel into a fixed-width table. Payloads of an unknown schema (another version, another
 kind), keys outside the fleet's key space and non-object payloads are counted and ignored,
 so a newer GCS never crashes an older console. The fields read are listed in
-:mod:`gcs.bus`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
+:mod:`gcs.bus.payloads`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
 vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*/alive``)
 so the table can say which fleets are there: a console started with the wrong ``--fleet``
-says so instead of showing an empty table.
+says so instead of showing an empty table. :class:`ConsoleFeed` takes the events of a
+:class:`gcs.bus.FleetWatch` (the console's zenoh side) and says what to print and what to
+query again; ``oceano console`` only moves events and lines between the two.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from gcs.bus import ALIVE, KINDS, SCHEMAS, check_fleet, parse_vessel_key
+from gcs.bus.client import FleetsSeen, Presence, PresenceSynced, Received, SourceMatching, WatchEvent
+from gcs.bus.keys import ALIVE, KINDS, check_fleet, parse_vessel_key
+from gcs.bus.payloads import SCHEMAS
 
 _COLUMNS = (
     # (title, width); numbers right-aligned, text left-aligned.
@@ -285,3 +290,77 @@ class FleetView:
             parts = ", ".join(f"{reason} {n}" for reason, n in sorted(self.ignored.items()))
             lines.append(f"ignored: {parts}")
         return "\n".join(lines)
+
+
+@dataclass
+class Reaction:
+    """What one event asks of the console: ``lines`` for stdout (JSON records), ``notes`` for
+    stderr, and the kinds to ``ask`` again."""
+
+    lines: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    ask: list[str] = field(default_factory=list)
+
+
+class ConsoleFeed:
+    """Sans-IO: the events of a :class:`gcs.bus.FleetWatch` in, a :class:`FleetView` kept and
+    the console's output out.
+
+    With ``json_lines`` every payload received becomes one compact JSON line
+    ``{"key", "via", "payload", "recv_wall_s"}`` (``via`` ``get``, ``sub`` or ``liveliness``,
+    the latter with ``alive`` instead of ``payload``). ``matching`` is each kind's querier
+    status when it was declared; when a kind's source (re)appears it is asked again, so what
+    a GCS put while the console was apart from it is not missed.
+    """
+
+    def __init__(self, view: FleetView, json_lines: bool, matching: Mapping[str, Any]) -> None:
+        self.view = view
+        self.json_lines = bool(json_lines)
+        self.matching = dict(matching)
+        #: A sweep of every fleet's tokens is under way (:meth:`sweep_started`).
+        self.sweeping = False
+        self._hint_shown: str | None = None
+
+    def sweep_started(self) -> None:
+        self.sweeping = True
+
+    def handle(self, event: WatchEvent, now_s: float) -> Reaction:
+        """Apply one event received at wall time ``now_s`` (s)."""
+        out = Reaction()
+        view = self.view
+        if isinstance(event, Received):
+            try:
+                payload = json.loads(event.data)
+            except ValueError:
+                view.ignored["bad_json"] += 1
+                self._record(out, {"key": event.key, "via": event.via, "payload": None,
+                                   "error": "bad_json", "recv_wall_s": now_s})
+                return out
+            view.apply(event.key, payload, now_s, event.stamp)
+            self._record(out, {"key": event.key, "via": event.via, "payload": payload,
+                               "recv_wall_s": now_s})
+        elif isinstance(event, Presence):
+            if view.liveliness(event.key, event.alive):
+                self._record(out, {"key": event.key, "via": "liveliness", "alive": event.alive,
+                                   "recv_wall_s": now_s})
+        elif isinstance(event, PresenceSynced):
+            view.presence_synced()
+        elif isinstance(event, FleetsSeen):
+            hint = view.saw_fleets(event.keys)
+            self.sweeping = False
+            if self.json_lines and hint is not None and hint != self._hint_shown:
+                out.notes.append(f"oceano console: {hint}")
+            self._hint_shown = hint
+        elif isinstance(event, SourceMatching):
+            kind, now_matching = event.kind, event.matching
+            if now_matching and not self.matching[kind]:
+                out.notes.append(f"oceano console: {kind} source appeared; querying it")
+                out.ask.append(kind)
+            elif not now_matching and self.matching[kind]:
+                out.notes.append(f"oceano console: {kind} source gone; waiting for it")
+            self.matching[kind] = now_matching
+        return out
+
+    def _record(self, out: Reaction, record: dict) -> None:
+        if self.json_lines:
+            out.lines.append(json.dumps(record, separators=(",", ":")))

@@ -50,17 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-    import queue
     import signal
     import sys
     import threading
-    import time
 
     import zenoh
 
-    from gcs.bus import ALIVE, KEY_ROOT, KINDS, BusError, fleet_prefix, zenoh_reason
-    from gcs.console import FleetView
+    from gcs.bus import BusError, zenoh_reason
 
     if args.zenoh_log:
         zenoh.init_log_from_env_or(args.zenoh_log)
@@ -70,123 +66,6 @@ def run(args: argparse.Namespace) -> int:
     except BusError as exc:
         print(f"oceano console: {exc}", file=sys.stderr)
         return 2
-    prefix = fleet_prefix(config.fleet)
-    view = FleetView(config.fleet, stale_after_s=args.stale_after)
-    events: queue.Queue = queue.Queue()
-    pending = {"n": 0}
-    pending_lock = threading.Lock()
-
-    def drain(replies, what: str) -> None:
-        # A callback's drop may run before its last replies do, so the replies are read
-        # from zenoh's channel here, in order, and the end of the query comes after them.
-        for reply in replies:
-            events.put((what, reply))
-        if what == "alive":
-            events.put(("synced", None))
-        elif what == "fleet":
-            events.put(("fleets", None))
-        with pending_lock:
-            pending["n"] -= 1
-        events.put(("done", None))
-
-    def start_drain(replies, what: str) -> None:
-        threading.Thread(target=drain, args=(replies, what), daemon=True).start()
-
-    queriers: dict[str, zenoh.Querier] = {}
-    matching: dict[str, bool] = {}
-
-    def ask(kinds) -> None:
-        kinds = list(kinds)
-        with pending_lock:
-            pending["n"] += len(kinds)
-        for kind in kinds:
-            start_drain(queriers[kind].get(), "get")
-
-    def ask_presence(session: zenoh.Session) -> None:
-        with pending_lock:
-            pending["n"] += 1
-        start_drain(session.liveliness().get(f"{prefix}/vessel/*/alive",
-                                             timeout=max(0.1, args.wait)), "alive")
-
-    fleet_keys: list[str] = []
-    sweep = {"running": False, "shown": None}
-
-    def ask_fleets(session: zenoh.Session) -> None:
-        # Which fleets are on the bus: the tokens of every fleet (no payloads to carry).
-        sweep["running"] = True
-        with pending_lock:
-            pending["n"] += 1
-        start_drain(session.liveliness().get(f"{KEY_ROOT}/*/vessel/*/{ALIVE}",
-                                             timeout=max(0.1, args.wait)), "fleet")
-
-    def emit(record: dict) -> None:
-        sys.stdout.write(json.dumps(record, separators=(",", ":")) + "\n")
-        sys.stdout.flush()
-
-    def on_sample(via: str, sample: zenoh.Sample, now_s: float) -> None:
-        key = str(sample.key_expr)
-        if sample.kind != zenoh.SampleKind.PUT:
-            return
-        try:
-            payload = json.loads(sample.payload.to_bytes())
-        except ValueError:
-            view.ignored["bad_json"] += 1
-            if args.json:
-                emit({"key": key, "via": via, "payload": None, "error": "bad_json",
-                      "recv_wall_s": now_s})
-            return
-        ts = sample.timestamp
-        stamp = ts.get_time_as_ntp64().as_nanos() if ts is not None else None
-        view.apply(key, payload, now_s, stamp)
-        if args.json:
-            emit({"key": key, "via": via, "payload": payload, "recv_wall_s": now_s})
-
-    def on_alive(key: str, alive: bool, now_s: float) -> None:
-        if view.liveliness(key, alive) and args.json:
-            emit({"key": key, "via": "liveliness", "alive": alive, "recv_wall_s": now_s})
-
-    def handle(item: tuple) -> None:
-        what, obj = item
-        now_s = time.time()
-        if what == "sub":
-            on_sample("sub", obj, now_s)
-        elif what == "get" and obj.ok is not None:
-            on_sample("get", obj.ok, now_s)
-        elif what == "live":
-            on_alive(str(obj.key_expr), obj.kind == zenoh.SampleKind.PUT, now_s)
-        elif what == "alive" and obj.ok is not None:
-            on_alive(str(obj.ok.key_expr), True, now_s)
-        elif what == "synced":
-            view.presence_synced()
-        elif what == "fleet" and obj.ok is not None:
-            fleet_keys.append(str(obj.ok.key_expr))
-        elif what == "fleets":
-            hint = view.saw_fleets(fleet_keys)
-            fleet_keys.clear()
-            sweep["running"] = False
-            if args.json and hint is not None and hint != sweep["shown"]:
-                print(f"oceano console: {hint}", file=sys.stderr, flush=True)
-            sweep["shown"] = hint
-        elif what == "matching":
-            kind, now_matching = obj
-            if now_matching and not matching[kind]:
-                # A GCS's queryable (re)appeared: the router came back, or a GCS joined
-                # after us. Ask again, so what it put while we were apart is not missed.
-                print(f"oceano console: {kind} source appeared; querying it",
-                      file=sys.stderr, flush=True)
-                ask([kind])
-            elif not now_matching and matching[kind]:
-                print(f"oceano console: {kind} source gone; waiting for it",
-                      file=sys.stderr, flush=True)
-            matching[kind] = now_matching
-
-    def draw(final: bool) -> None:
-        table = view.render(time.time())
-        if sys.stdout.isatty() and not final:
-            sys.stdout.write("\x1b[H\x1b[2J" + table + "\n")
-        else:
-            sys.stdout.write(table + "\n\n")
-        sys.stdout.flush()
 
     def on_term(signum, frame):  # noqa: ARG001
         raise KeyboardInterrupt
@@ -201,57 +80,9 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             return 2
         with session:
-            session.declare_subscriber(f"{prefix}/vessel/**", lambda s: events.put(("sub", s)))
-            session.liveliness().declare_subscriber(
-                f"{prefix}/vessel/*/alive", lambda s: events.put(("live", s)), history=True)
-            # Queriers, not session.get: their matching listeners say when a GCS's
-            # queryables become reachable, which (unlike the transport opening) is when a
-            # query can be answered after a reconnection.
-            for kind in KINDS:
-                querier = session.declare_querier(
-                    f"{prefix}/vessel/*/{kind}", target=zenoh.QueryTarget.ALL,
-                    consolidation=zenoh.ConsolidationMode.NONE, timeout=max(0.1, args.wait))
-                queriers[kind] = querier
-                matching[kind] = querier.matching_status
-                querier.declare_matching_listener(
-                    lambda st, kind=kind: events.put(("matching", (kind, st.matching))))
-            ask(KINDS)
-            ask_presence(session)
-            start = time.monotonic()
-            deadline = None if args.duration is None else start + args.duration
-            next_draw = start + args.refresh
-            sweep_every = max(args.wait, 0.5)
-            next_sweep = None if args.once else start + sweep_every
-            while True:
-                now = time.monotonic()
-                if deadline is not None and now >= deadline:
-                    break
-                if args.once and pending["n"] <= 0 and events.empty():
-                    if view.vessels or view.other_fleets is not None:
-                        break
-                    ask_fleets(session)  # the fleet is empty: say which fleets there are
-                if next_sweep is not None and now >= next_sweep:
-                    if not view.vessels and not sweep["running"]:
-                        ask_fleets(session)
-                    next_sweep = now + sweep_every
-                wake = [t for t in (deadline, None if args.json else next_draw, next_sweep)
-                        if t is not None]
-                timeout = max(0.0, min(wake) - now) if wake else 0.5
-                try:
-                    handle(events.get(timeout=timeout))
-                    while True:
-                        handle(events.get_nowait())
-                except queue.Empty:
-                    pass
-                if not args.json and not args.once and time.monotonic() >= next_draw:
-                    draw(final=False)
-                    next_draw += args.refresh * max(
-                        1, int((time.monotonic() - next_draw) / args.refresh) + 1)
-            if not args.json:
-                draw(final=True)
+            _Console(args, session, config.fleet).run()
     except KeyboardInterrupt:
-        if not args.json:
-            draw(final=True)
+        pass  # before the session was open: nothing to show
     except BrokenPipeError:
         # The reader (e.g. `| head`) went away: stop quietly, as Unix tools do.
         import os
@@ -261,3 +92,85 @@ def run(args: argparse.Namespace) -> int:
         if in_main:
             signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+class _Console:
+    """The loop of one console: events from the watch into the feed, lines out, the table redrawn."""
+
+    def __init__(self, args: argparse.Namespace, session, fleet: str) -> None:
+        from gcs.bus import FleetWatch
+        from gcs.console import FleetView
+
+        self.args = args
+        self.view = FleetView(fleet, stale_after_s=args.stale_after)
+        self.watch = FleetWatch(session, fleet, timeout_s=max(0.1, args.wait))
+        self.feed = None  # a ConsoleFeed, once the watch has started
+
+    def run(self) -> None:
+        try:
+            self._loop()
+        except KeyboardInterrupt:
+            pass
+        if not self.args.json:
+            self.draw(final=True)
+
+    def _loop(self) -> None:
+        import time
+
+        from gcs.console import ConsoleFeed
+
+        args, view, watch = self.args, self.view, self.watch
+        self.feed = ConsoleFeed(view, args.json, watch.start().matching)
+        start = time.monotonic()
+        deadline = None if args.duration is None else start + args.duration
+        next_draw = start + args.refresh
+        sweep_every = max(args.wait, 0.5)
+        next_sweep = None if args.once else start + sweep_every
+        while True:
+            now = time.monotonic()
+            if deadline is not None and now >= deadline:
+                break
+            if args.once and watch.idle:
+                if view.vessels or view.other_fleets is not None:
+                    break
+                self.sweep()  # the fleet is empty: say which fleets there are
+            if next_sweep is not None and now >= next_sweep:
+                if not view.vessels and not self.feed.sweeping:
+                    self.sweep()
+                next_sweep = now + sweep_every
+            wake = [t for t in (deadline, None if args.json else next_draw, next_sweep) if t is not None]
+            event = watch.next_event(max(0.0, min(wake) - now) if wake else 0.5)
+            while event is not None:
+                self.handle(event)
+                event = watch.next_event(None)
+            if not args.json and not args.once and time.monotonic() >= next_draw:
+                self.draw(final=False)
+                next_draw += args.refresh * max(1, int((time.monotonic() - next_draw) / args.refresh) + 1)
+
+    def sweep(self) -> None:
+        self.feed.sweep_started()
+        self.watch.sweep_fleets()
+
+    def handle(self, event) -> None:
+        import sys
+        import time
+
+        reaction = self.feed.handle(event, time.time())
+        for line in reaction.lines:
+            sys.stdout.write(line + "\n")
+            sys.stdout.flush()
+        for note in reaction.notes:
+            print(note, file=sys.stderr, flush=True)
+        if reaction.ask:
+            self.watch.ask(reaction.ask)
+
+    def draw(self, final: bool) -> None:
+        import sys
+        import time
+
+        table = self.view.render(time.time())
+        if sys.stdout.isatty() and not final:
+            sys.stdout.write("\x1b[H\x1b[2J" + table + "\n")
+        else:
+            sys.stdout.write(table + "\n\n")
+        sys.stdout.flush()

@@ -1,0 +1,108 @@
+"""The Oceano key space on Zenoh: one prefix per fleet, and every key and pattern under it.
+
+``oceano/<fleet>/vessel/<vessel id>/<kind>`` carries a vessel's ``state``, ``path`` and
+``link`` payloads and its ``alive`` liveliness token; ``oceano/<fleet>/command`` takes
+operator commands; ``oceano/<fleet>/survey/**`` a fleet survey. The GCS, the consoles and the
+access control all build their keys and key expressions here, and the rule for a fleet name
+(one key chunk, no wildcard or special character) is written once, in :func:`is_fleet_name`.
+Vessel ids are those of :mod:`gcs.vessel_id` (network * 1000 + system id).
+"""
+
+from __future__ import annotations
+
+from gcs import vessel_id
+
+from .errors import BusKeyError
+
+KEY_ROOT = "oceano"
+#: Payload kinds put per vessel.
+KINDS: tuple[str, ...] = ("state", "path", "link")
+#: The kind of a vessel's liveliness token.
+ALIVE = "alive"
+#: Liveliness tokens of every vessel of every fleet (a sweep: which fleets are on the bus).
+EVERY_FLEET_ALIVE = f"{KEY_ROOT}/*/vessel/*/{ALIVE}"
+_FORBIDDEN_IN_CHUNK = frozenset("/*$?#")
+#: What :func:`is_fleet_name` asks of a fleet name, for error messages.
+FLEET_NAME_RULE = "a non-empty string without any of '/*$?#'"
+
+
+def is_fleet_name(fleet: object) -> bool:
+    """Whether ``fleet`` can name a fleet: one non-empty key chunk without wildcards (``/*$?#``)."""
+    return isinstance(fleet, str) and bool(fleet) and not _FORBIDDEN_IN_CHUNK & set(fleet)
+
+
+def check_fleet(fleet: str) -> str:
+    """Return ``fleet`` if :func:`is_fleet_name`, else raise :class:`BusKeyError`."""
+    if not is_fleet_name(fleet):
+        raise BusKeyError(f"fleet={fleet!r}: must be {FLEET_NAME_RULE}")
+    return fleet
+
+
+def check_vessel(vid: int) -> int:
+    """Return ``vid`` if it is a vessel id (:mod:`gcs.vessel_id`), else raise :class:`BusKeyError`."""
+    try:
+        return vessel_id.check(vid)
+    except vessel_id.VesselIdError as exc:
+        raise BusKeyError(str(exc)) from None
+
+
+def _check_kind(kind: str) -> str:
+    if kind not in KINDS and kind != ALIVE:
+        raise BusKeyError(f"kind={kind!r}: must be one of {KINDS + (ALIVE,)}")
+    return kind
+
+
+def fleet_prefix(fleet: str) -> str:
+    """``oceano/<fleet>``: the prefix of every key of one fleet."""
+    return f"{KEY_ROOT}/{check_fleet(fleet)}"
+
+
+def vessel_key(fleet: str, vid: int, kind: str) -> str:
+    """``oceano/<fleet>/vessel/<vessel id>/<kind>`` for ``kind`` in :data:`KINDS` or ``"alive"``."""
+    _check_kind(kind)
+    return f"{fleet_prefix(fleet)}/vessel/{check_vessel(vid)}/{kind}"
+
+
+def every_vessel(fleet: str, kind: str) -> str:
+    """``oceano/<fleet>/vessel/*/<kind>``: one kind (or ``"alive"``) of every vessel of a fleet."""
+    return f"{fleet_prefix(fleet)}/vessel/*/{_check_kind(kind)}"
+
+
+def vessels_key(fleet: str) -> str:
+    """``oceano/<fleet>/vessel/**``: everything the GCS puts about the fleet's vessels."""
+    return f"{fleet_prefix(fleet)}/vessel/**"
+
+
+def data_keys(fleet: str) -> tuple[str, str]:
+    """``vessel/**`` and ``survey/**`` of a fleet: what the GCS puts and readers may get."""
+    return vessels_key(fleet), f"{fleet_prefix(fleet)}/survey/**"
+
+
+def command_key(fleet: str) -> str:
+    """``oceano/<fleet>/command``: where operator commands are sent."""
+    return f"{fleet_prefix(fleet)}/command"
+
+
+def command_keys(fleet: str) -> tuple[str, str]:
+    """``command`` and ``command/**`` of a fleet: the operator's side of the key space."""
+    base = command_key(fleet)
+    return base, f"{base}/**"
+
+
+def command_suffix(fleet: str, key: str) -> str:
+    """What follows ``oceano/<fleet>/command/`` in ``key`` (a verb, say); ``""`` if nothing does."""
+    base = command_key(fleet) + "/"
+    return key[len(base):] if key.startswith(base) else ""
+
+
+def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
+    """Split ``oceano/<fleet>/vessel/<vessel id>/<kind>`` into ``(fleet, vessel id, kind)``.
+
+    Returns None for any other key (including an id that is not a decimal integer).
+    """
+    parts = str(key).split("/")
+    if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "vessel":
+        return None
+    if not parts[3].isdigit():
+        return None
+    return parts[1], int(parts[3]), parts[4]

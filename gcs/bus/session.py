@@ -1,0 +1,407 @@
+"""The GCS's zenoh session: vessel puts, latest-value queryables, liveliness tokens, commands.
+
+:class:`FleetBus` is a thin wrapper around one zenoh session. The GCS hands it plain dicts
+(one per vessel estimate, path change or link report); the bus adds the ``schema`` field,
+encodes JSON once and puts it on ``oceano/<fleet>/vessel/<vessel>/<kind>`` through a
+publisher declared once per key with congestion control *drop*, so a slow or stuck console
+costs the caller (the fusion loop) nothing. The latest payload of every key is kept and
+served by queryables, so a console that joins late gets the whole fleet with one ``get``.
+A liveliness token per vessel (``.../alive``) tells consoles which vessels the GCS considers
+present. Operator commands arrive as queries on ``oceano/<fleet>/command`` and are answered
+with a JSON envelope (:mod:`gcs.bus.payloads`). Zenoh runs queryable callbacks (and so the
+command handler) on its own threads, never on the caller's asyncio loop: see
+:func:`gcs.bus.asyncio_handler`.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from .config import BusConfig, zenoh_reason
+from .errors import BusClosedError, BusError, BusKeyError, BusOpenError, BusPayloadError, CommandRefused
+from .keys import ALIVE, KINDS, command_key, command_keys, command_suffix, every_vessel, fleet_prefix, vessel_key
+from .payloads import (
+    check_command_size,
+    decode_command,
+    encode_json,
+    encode_payload,
+    error_envelope,
+)
+
+#: What :meth:`FleetBus.serve_commands` calls: the decoded command in, the result dict out.
+CommandHandler = Callable[[dict], Mapping[str, Any]]
+
+
+@dataclass(frozen=True)
+class BusStats:
+    """A snapshot of what a :class:`FleetBus` has done since it was opened."""
+
+    puts_state: int = 0
+    puts_path: int = 0
+    puts_link: int = 0
+    path_unchanged: int = 0
+    nonfinite_replaced: int = 0
+    queries_answered: int = 0
+    replies_sent: int = 0
+    query_errors: int = 0
+    commands_handled: int = 0
+    #: Commands answered with an error (``commands_refused`` included).
+    commands_failed: int = 0
+    #: Commands refused unparsed: over :data:`~gcs.bus.payloads.MAX_COMMAND_BYTES` or ``MAX_COMMAND_DEPTH``.
+    commands_refused: int = 0
+    alive_tokens: int = 0
+
+
+class _Slot:
+    """One vessel key: its publisher and the latest payload (for the queryable)."""
+
+    __slots__ = ("key", "key_expr", "publisher", "latest")
+
+    def __init__(self, key: str, publisher: zenoh.Publisher) -> None:
+        self.key = key
+        self.key_expr = zenoh.KeyExpr(key)
+        self.publisher = publisher
+        # (json bytes, zenoh timestamp), replaced as one tuple so readers on zenoh
+        # threads never see a payload paired with another payload's timestamp.
+        self.latest: tuple[bytes, zenoh.Timestamp] | None = None
+
+
+class FleetBus:
+    """The GCS's zenoh session: vessel puts, latest-value queryables, liveliness, commands.
+
+    ``FleetBus(config)`` does no I/O; :meth:`open` (or ``with FleetBus(cfg) as bus:``)
+    opens the session and :meth:`close` (or leaving the ``with``) always closes it.
+    The put methods may be called from any thread; they never wait on a subscriber.
+
+    Parameters
+    ----------
+    config : BusConfig
+        Mode, endpoints and fleet name.
+    """
+
+    def __init__(self, config: BusConfig | None = None) -> None:
+        self._config = config if config is not None else BusConfig()
+        self._prefix = fleet_prefix(self._config.fleet)
+        self._session: zenoh.Session | None = None
+        self._closed = False
+        self._lock = threading.Lock()
+        self._slots: dict[tuple[str, int], _Slot] = {}
+        self._tokens: dict[int, zenoh.LivelinessToken] = {}
+        self._queryables: list[zenoh.Queryable] = []
+        self._command_queryable: zenoh.Queryable | None = None
+        self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
+
+    # -- lifecycle ----------------------------------------------------------------
+
+    @property
+    def config(self) -> BusConfig:
+        return self._config
+
+    @property
+    def fleet(self) -> str:
+        return self._config.fleet
+
+    @property
+    def prefix(self) -> str:
+        """``oceano/<fleet>``."""
+        return self._prefix
+
+    @property
+    def session(self) -> zenoh.Session:
+        """The open zenoh session (to declare more entities); raises if not open."""
+        return self._require_open()
+
+    @property
+    def is_open(self) -> bool:
+        return self._session is not None and not self._closed
+
+    def open(self) -> FleetBus:
+        """Open the session and declare the latest-value queryables; returns ``self``."""
+        if self._closed:
+            raise BusClosedError("FleetBus.open: this bus was closed; make a new FleetBus")
+        if self._session is not None:
+            return self
+        conf = self._config.to_zenoh()
+        try:
+            session = zenoh.open(conf)
+        except Exception as exc:
+            c = self._config
+            reason = zenoh_reason(exc)
+            if reason.startswith("Unable to connect"):
+                reason += " (is a GCS or zenohd listening there, and does it accept this login?)"
+            raise BusOpenError(
+                f"zenoh.open(mode={c.mode!r}, listen={list(c.listen)}, "
+                f"connect={list(c.connect)}): {reason}"
+            ) from exc
+        self._session = session
+        try:
+            for kind in KINDS:
+                self._queryables.append(session.declare_queryable(
+                    every_vessel(self.fleet, kind),
+                    lambda query, kind=kind: self._on_query(kind, query),
+                ))
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def close(self) -> None:
+        """Undeclare everything and close the session. Idempotent.
+
+        zenoh waits for callbacks still running (a command handler, say) before it
+        closes; if they outlast its close timeout this raises :class:`BusError`, and the
+        bus counts as closed anyway.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        session, self._session = self._session, None
+        with self._lock:
+            tokens = list(self._tokens.values())
+            self._tokens.clear()
+            slots = list(self._slots.values())
+            self._slots.clear()
+        entities = tokens + [s.publisher for s in slots] + self._queryables
+        if self._command_queryable is not None:
+            entities.append(self._command_queryable)
+        self._queryables = []
+        self._command_queryable = None
+        for entity in entities:
+            try:
+                entity.undeclare()
+            except Exception:  # already gone with a dying session: nothing left to free
+                pass
+        if session is not None:
+            try:
+                session.close()
+            except Exception as exc:
+                raise BusError(f"closing the zenoh session of fleet {self.fleet!r}: {exc}") from exc
+
+    def __enter__(self) -> FleetBus:
+        return self.open()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def _require_open(self) -> zenoh.Session:
+        if self._session is None or self._closed:
+            state = "closed" if self._closed else "not open yet"
+            raise BusClosedError(f"FleetBus for fleet {self.fleet!r} is {state}")
+        return self._session
+
+    # -- vessel data --------------------------------------------------------------
+
+    def key(self, vessel: int, kind: str) -> str:
+        """The key of one vessel's ``kind`` (``state``, ``path``, ``link`` or ``alive``)."""
+        return vessel_key(self.fleet, vessel, kind)
+
+    def put_state(self, vessel: int, state: Mapping[str, Any]) -> None:
+        """Put one fused estimate on ``vessel/<vessel>/state`` (call at every estimate)."""
+        self.put(vessel, "state", state)
+
+    def put_path(self, vessel: int, path: Mapping[str, Any]) -> bool:
+        """Put the planned sub-waypoints on ``vessel/<vessel>/path``.
+
+        Returns False (and puts nothing) when the encoded path equals the last one put,
+        so the GCS may call this at every plan without flooding consoles.
+        """
+        return self.put(vessel, "path", path)
+
+    def put_link(self, vessel: int, link: Mapping[str, Any]) -> None:
+        """Put link statistics on ``vessel/<vessel>/link`` (about once a second)."""
+        self.put(vessel, "link", link)
+
+    def put(self, vessel: int, kind: str, payload: Mapping[str, Any]) -> bool:
+        """Encode and put one payload of ``kind``; returns whether it was put.
+
+        Never blocks on a slow subscriber: with congestion control *drop*, a put to a
+        full transmission queue waits at most zenoh's
+        ``transport/link/tx/queue/congestion_control/drop/wait_before_drop`` (1 ms by
+        default) and then drops that sample for that subscriber only.
+
+        Raises
+        ------
+        BusClosedError
+            The bus is not open.
+        BusKeyError, BusPayloadError
+            Bad ``vessel``/``kind``, or a payload that is not a JSON object of that kind.
+        """
+        session = self._require_open()
+        if kind not in KINDS:
+            raise BusKeyError(f"kind={kind!r}: must be one of {KINDS}")
+        slot = self._slots.get((kind, vessel))
+        if slot is None:
+            slot = self._slot(session, kind, vessel)
+        data, replaced = encode_payload(kind, payload)
+        previous = slot.latest
+        if kind == "path" and previous is not None and previous[0] == data:
+            with self._lock:
+                self._counts["path_unchanged"] += 1
+            return False
+        stamp = session.new_timestamp()
+        slot.latest = (data, stamp)
+        try:
+            slot.publisher.put(data, timestamp=stamp)
+        except Exception as exc:
+            if self._closed:
+                raise BusClosedError(f"FleetBus for fleet {self.fleet!r} is closed") from exc
+            raise BusError(f"put on {slot.key}: {exc}") from exc
+        with self._lock:
+            self._counts[f"puts_{kind}"] += 1
+            if replaced:
+                self._counts["nonfinite_replaced"] += 1
+        return True
+
+    def _slot(self, session: zenoh.Session, kind: str, vessel: int) -> _Slot:
+        key = self.key(vessel, kind)
+        with self._lock:
+            slot = self._slots.get((kind, vessel))
+            if slot is None:
+                publisher = session.declare_publisher(
+                    key,
+                    encoding=zenoh.Encoding.APPLICATION_JSON,
+                    congestion_control=zenoh.CongestionControl.DROP,
+                )
+                slot = self._slots[(kind, vessel)] = _Slot(key, publisher)
+        return slot
+
+    def latest(self, vessel: int, kind: str) -> dict | None:
+        """The last payload put for one vessel and kind, decoded; None if none yet."""
+        slot = self._slots.get((kind, vessel))
+        if slot is None or slot.latest is None:
+            return None
+        return json.loads(slot.latest[0])
+
+    def forget(self, vessel: int) -> None:
+        """Drop a vessel's publishers, latest values and token (it left the fleet)."""
+        self.undeclare_alive(vessel)
+        with self._lock:
+            slots = [self._slots.pop((kind, vessel)) for kind in KINDS
+                     if (kind, vessel) in self._slots]
+        for slot in slots:
+            slot.publisher.undeclare()
+
+    def _on_query(self, kind: str, query: zenoh.Query) -> None:
+        # Runs on a zenoh thread. Any exception here would only be logged by zenoh, and
+        # the querier would wait for its timeout: so count it and always finalise.
+        try:
+            asked = query.key_expr
+            with self._lock:
+                slots = [s for (k, _), s in self._slots.items() if k == kind]
+            sent = 0
+            for slot in slots:
+                latest = slot.latest
+                if latest is not None and slot.key_expr.intersects(asked):
+                    query.reply(slot.key, latest[0],
+                                encoding=zenoh.Encoding.APPLICATION_JSON, timestamp=latest[1])
+                    sent += 1
+            with self._lock:
+                self._counts["queries_answered"] += 1
+                self._counts["replies_sent"] += sent
+        except Exception:
+            with self._lock:
+                self._counts["query_errors"] += 1
+        finally:
+            query.drop()
+
+    # -- liveliness -----------------------------------------------------------------
+
+    def declare_alive(self, vessel: int) -> None:
+        """Declare ``vessel/<vessel>/alive`` (the vessel was found). Idempotent."""
+        session = self._require_open()
+        key = self.key(vessel, ALIVE)
+        with self._lock:
+            if vessel in self._tokens:
+                return
+            self._tokens[vessel] = session.liveliness().declare_token(key)
+
+    def undeclare_alive(self, vessel: int) -> None:
+        """Withdraw ``vessel/<vessel>/alive`` (the vessel was declared lost). Idempotent."""
+        with self._lock:
+            token = self._tokens.pop(vessel, None)
+        if token is not None:
+            token.undeclare()
+
+    def alive(self) -> tuple[int, ...]:
+        """Vessel ids whose liveliness token is declared, ascending."""
+        with self._lock:
+            return tuple(sorted(self._tokens))
+
+    # -- operator commands -----------------------------------------------------------
+
+    def serve_commands(self, handler: CommandHandler) -> None:
+        """Answer operator commands on ``oceano/<fleet>/command`` (and ``command/<verb>``).
+
+        ``handler(payload) -> dict`` gets the decoded JSON object of each query, e.g.
+        ``{"verb": "hold", "vessel": 2}``, and returns the result dict. It runs on a zenoh
+        thread, not on the caller's asyncio loop: wrap a coroutine function with
+        :func:`asyncio_handler`. Whatever it raises becomes an error reply; the queryable
+        keeps serving. A query on ``command/<verb>`` without a ``verb`` field gets that
+        verb. Queries with a wildcard key and no payload (a sweep of the key space) are
+        not commands and get no reply.
+        """
+        if not callable(handler):
+            raise BusError(f"serve_commands: handler={handler!r} is not callable")
+        session = self._require_open()
+        if self._command_queryable is not None:
+            raise BusError(f"serve_commands: already serving commands for fleet {self.fleet!r}")
+        self._command_queryable = session.declare_queryable(
+            command_keys(self.fleet)[1], lambda query: self._on_command(handler, query)
+        )
+
+    def _on_command(self, handler: CommandHandler, query: zenoh.Query) -> None:
+        try:
+            asked = str(query.key_expr)
+            concrete = not any(c in asked for c in "*$")
+            raw = query.payload
+            if raw is None and not concrete:
+                return
+            reply_key = asked if concrete else command_key(self.fleet)
+            refused = False
+            try:
+                envelope = {"ok": True, "result": self._run_command(handler, asked, raw)}
+                failed = False
+            except Exception as exc:
+                envelope, failed, refused = error_envelope(exc), True, isinstance(exc, CommandRefused)
+            try:
+                data = encode_json(envelope)
+            except (TypeError, ValueError) as exc:
+                envelope, failed = error_envelope(
+                    BusPayloadError(f"command result is not JSON serialisable: {exc}")), True
+                data = encode_json(envelope)
+            with self._lock:
+                self._counts["commands_failed" if failed else "commands_handled"] += 1
+                self._counts["commands_refused"] += refused
+            query.reply(reply_key, data, encoding=zenoh.Encoding.APPLICATION_JSON)
+        except Exception:
+            with self._lock:
+                self._counts["query_errors"] += 1
+        finally:
+            query.drop()
+
+    def _run_command(self, handler: CommandHandler, key: str, raw: zenoh.ZBytes | None) -> dict:
+        size = 0 if raw is None else len(raw)
+        check_command_size(size)  # before the bytes are copied out of zenoh
+        payload = decode_command(raw.to_bytes() if size else b"", key, command_suffix(self.fleet, key))
+        result = handler(payload)
+        if result is None:
+            result = {}
+        if not isinstance(result, Mapping):
+            raise BusPayloadError(
+                f"command handler returned {type(result).__name__}, expected a dict")
+        return dict(result)
+
+    # -- stats -----------------------------------------------------------------------
+
+    def stats(self) -> BusStats:
+        """A consistent snapshot of the counters."""
+        with self._lock:
+            counts = dict(self._counts)
+            counts["alive_tokens"] = len(self._tokens)
+        return BusStats(**counts)
