@@ -3,9 +3,8 @@
 ``oceano demo`` starts ``oceano gcs`` (embedded Zenoh router, tlog, MAVLink out), ``oceano link``
 (the 9.6 kbps half-duplex radio with loss), ``oceano sim`` (N SITL boats) and consoles, runs
 the Limfjord mission on every boat until each finishes (or the time runs out), stops
-everything, and writes ``summary.json`` and plots to the output folder: per boat the fused
-position RMSE against truth and against raw GNSS, cross-track error, mission progress, and
-the link statistics.
+everything, and writes ``summary.json`` (:mod:`gcs.demo.analysis`) and plots
+(:mod:`gcs.demo.plots`) to the output folder.
 
 With ``standard_boats = M`` the fleet is mixed: M more boats run as stock ArduPilot boats
 (``oceano sim --standard-only``, system ids after the oceano boats) behind a second
@@ -26,7 +25,6 @@ slots and timeouts keep their meaning in simulated seconds.
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import socket
@@ -36,11 +34,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
+from gcs.bus.payloads import SCHEMA_STATE
+from gcs.errors import GcsError
 from planner import bundled_mission_path
 
-from .errors import GcsError
+from .analysis import summarise
+from .plots import plot_demo
 
 PY = [sys.executable, "-m", "gcs.cli"]
 
@@ -164,7 +163,7 @@ def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
                 p = json.loads(line)
             except json.JSONDecodeError:
                 continue
-            if p.get("schema") == "oceano.state/1":
+            if p.get("schema") == SCHEMA_STATE:
                 latest[p["sysid"]] = p
     return latest, offset
 
@@ -242,230 +241,3 @@ def run_demo(cfg: DemoConfig, log=print) -> dict:
     except Exception as exc:  # plots are a convenience; the summary stands without them
         log(f"plots failed: {exc}")
     return summary
-
-
-# ------------------------------------------------------------------ analysis
-def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    rows: dict[int, list[dict]] = {}
-    for line in path.read_text().splitlines():
-        try:
-            p = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if p.get("schema") == "oceano.state/1":
-            rows.setdefault(p["sysid"], []).append(p)
-    out = {}
-    for sysid, ps in rows.items():
-        out[sysid] = {k: np.array([p[k] for p in ps], dtype=float) for k in ("t_s", "x_m", "y_m", "sigma_pos_m")}
-        out[sysid]["wall_s"] = np.array([p.get("wall_s", np.nan) for p in ps], dtype=float)
-        out[sysid]["last"] = ps[-1]
-    return out
-
-
-def load_truth(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """Truth written by ``oceano sim --truth-out FILE.npz`` (keys ``t_s_<sysid>``, ``x_m_<sysid>``, ...)."""
-    data = np.load(path)
-    out: dict[int, dict[str, np.ndarray]] = {}
-    for sysid in data["sysids"]:
-        s = int(sysid)
-        out[s] = {name: data[f"{name}_{s}"] for name in ("t_s", "x_m", "y_m")}
-    return out
-
-
-def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
-    """The raw GNSS positions the GCS received (from its tlog), per vessel: t_s, x_m, y_m."""
-    from dialect.messages import OCEANO_MESSAGE_IDS, SampleBatch, Valid, VesselSample, from_mavlink
-    from dialect.stream import Frame, FrameParser
-
-    from .tlog import read_tlog
-
-    rows: dict[int, list[tuple[float, float, float]]] = {}
-    parser = FrameParser(datagram=True)
-    for _, raw in read_tlog(tlog):
-        for ev in parser.feed(raw):
-            if not isinstance(ev, Frame) or ev.msgid not in OCEANO_MESSAGE_IDS:
-                continue
-            value = from_mavlink(ev.message)
-            samples = value.samples if isinstance(value, SampleBatch) else (
-                (value,) if isinstance(value, VesselSample) else ())
-            for smp in samples:
-                if smp.valid & Valid.X and smp.valid & Valid.Y:
-                    rows.setdefault(ev.sysid, []).append((smp.t_s, smp.x_m, smp.y_m))
-    return {k: {"t_s": np.array([r[0] for r in v]), "x_m": np.array([r[1] for r in v]),
-                "y_m": np.array([r[2] for r in v])} for k, v in rows.items()}
-
-
-def load_standard_samples(path: Path, schema: str = "oceano.gnss/1") -> dict[int, dict[str, np.ndarray]]:
-    """What standard boats sent, from states.jsonl: their receivers' raw fixes (``oceano.gnss/1``,
-    from GPS_RAW_INT) by default, or the positions they reported (``oceano.sample/1``)."""
-    rows: dict[int, list[tuple[float, float, float]]] = {}
-    if not path.exists():
-        return {}
-    for line in path.read_text().splitlines():
-        if f'"{schema}"' not in line:
-            continue
-        p = json.loads(line)
-        if p["x_m"] is not None and p["y_m"] is not None and math.isfinite(p["x_m"]):
-            rows.setdefault(p["sysid"], []).append((p["t_s"], p["x_m"], p["y_m"]))
-    return {k: {"t_s": np.array([r[0] for r in v]), "x_m": np.array([r[1] for r in v]),
-                "y_m": np.array([r[2] for r in v])} for k, v in rows.items()}
-
-
-def _rmse(err: np.ndarray) -> float:
-    err = err[np.isfinite(err)]
-    return float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan
-
-
-def cross_track(x: np.ndarray, y: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
-    """Distance from each (x, y) to the polyline (px, py), m."""
-    ax, ay, bx, by = px[:-1], py[:-1], px[1:], py[1:]
-    dx, dy = bx - ax, by - ay
-    L2 = np.maximum(dx * dx + dy * dy, 1e-12)
-    out = np.empty(len(x))
-    for i in range(0, len(x), 256):
-        xs, ys = x[i:i + 256, None], y[i:i + 256, None]
-        t = np.clip(((xs - ax) * dx + (ys - ay) * dy) / L2, 0, 1)
-        d = np.hypot(ax + t * dx - xs, ay + t * dy - ys)
-        out[i:i + 256] = d.min(axis=1)
-    return out
-
-
-def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """The last path the GCS planned for each vessel (``oceano.path/1`` lines of states.jsonl)."""
-    out: dict[int, dict[str, np.ndarray]] = {}
-    if not path.exists():
-        return out
-    for line in path.read_text().splitlines():
-        if '"oceano.path/1"' not in line:
-            continue
-        p = json.loads(line)
-        out[p["sysid"]] = {"x_m": np.array(p["x_m"]), "y_m": np.array(p["y_m"])}
-    return out
-
-
-def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
-    out: dict = {"boats": {}, "config": {"boats": cfg.boats, "standard_boats": cfg.standard_boats, "loss": cfg.loss,
-                                         "speed": cfg.speed, "seed": cfg.seed}}
-    states, truth, gnss = _load_run(cfg)
-    reported = load_standard_samples(cfg.out / "states.jsonl", "oceano.sample/1")
-    paths = load_paths(cfg.out / "states.jsonl")
-    gcs_summary = {}
-    if (cfg.out / "gcs_summary.json").exists():
-        try:
-            gcs_summary = {v["sysid"]: v for v in json.loads((cfg.out / "gcs_summary.json").read_text())["vessels"]}
-        except (json.JSONDecodeError, KeyError):
-            pass
-    for sysid in cfg.sysids:
-        b: dict = {"finished": bool(finished.get(sysid, False)),
-                   "kind": "standard" if sysid > cfg.boats else "oceano"}
-        if sysid in gcs_summary and "uplink" in gcs_summary[sysid]:
-            b["uplink"] = gcs_summary[sysid]["uplink"]
-        s, tr = states.get(sysid), truth.get(sysid)
-        if s is not None:
-            mission = s["last"].get("mission", {})
-            b["mission_progress"] = mission.get("progress")
-            b["states"] = int(len(s["t_s"]))
-        if s is not None and tr is not None and len(tr.get("t_s", [])):
-            tx = np.interp(s["t_s"], tr["t_s"], tr["x_m"])
-            ty = np.interp(s["t_s"], tr["t_s"], tr["y_m"])
-            b["fused_rmse_m"] = _rmse(np.hypot(s["x_m"] - tx, s["y_m"] - ty))
-            for key, source in (("gnss_rmse_m", gnss), ("reported_rmse_m", reported)):
-                g = source.get(sysid)
-                if g is not None and len(g["t_s"]):
-                    gx, gy = np.interp(g["t_s"], tr["t_s"], tr["x_m"]), np.interp(g["t_s"], tr["t_s"], tr["y_m"])
-                    b[key] = _rmse(np.hypot(g["x_m"] - gx, g["y_m"] - gy))
-            path = paths.get(sysid)
-            if path is not None:
-                xte = cross_track(tr["x_m"], tr["y_m"], path["x_m"], path["y_m"])
-                b["cross_track_rms_m"] = _rmse(xte)
-                b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
-        out["boats"][str(sysid)] = b
-    for name in ("link.json", "link_std.json", "gcs_summary.json"):
-        p = cfg.out / name
-        if p.exists():
-            try:
-                out[name.removesuffix(".json")] = json.loads(p.read_text())
-            except json.JSONDecodeError:
-                pass
-    consoles = {}
-    for k in range(cfg.consoles):
-        p = cfg.out / f"console{k + 1}.log"
-        if p.exists():
-            counts: dict[str, int] = {}
-            for line in p.read_text().splitlines():
-                try:
-                    rec = json.loads(line)
-                except json.JSONDecodeError:
-                    continue
-                key = rec.get("key", "")
-                if key.endswith("/state"):
-                    counts[key] = counts.get(key, 0) + 1
-            consoles[f"console{k + 1}"] = counts
-    out["consoles"] = consoles
-    out["published_states"] = {str(k): int(len(v["t_s"])) for k, v in states.items()}
-    return out
-
-
-def _load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
-    """States, truth and raw GNSS of every boat (oceano boats: from the tlog; standard boats: the
-    receiver fixes of their GPS_RAW_INT)."""
-    states = load_states(cfg.out / "states.jsonl") if (cfg.out / "states.jsonl").exists() else {}
-    truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
-    if (cfg.out / "truth_std.npz").exists():
-        truth.update(load_truth(cfg.out / "truth_std.npz"))
-    gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
-    gnss.update(load_standard_samples(cfg.out / "states.jsonl"))
-    return states, truth, gnss
-
-
-def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    states, truth, gnss = _load_run(cfg)
-    files = []
-    fig, ax = plt.subplots(figsize=(8, 7))
-    paths = load_paths(cfg.out / "states.jsonl")
-    for i, sysid in enumerate(cfg.sysids):
-        if sysid in paths:
-            ax.plot(paths[sysid]["x_m"], paths[sysid]["y_m"], "k--", lw=0.8, label="planned path" if i == 0 else None)
-        if sysid in truth:
-            ax.plot(truth[sysid]["x_m"], truth[sysid]["y_m"], lw=1.2, label=f"boat {sysid} truth")
-        if sysid in states:
-            ax.plot(states[sysid]["x_m"], states[sysid]["y_m"], ".", ms=1.5, label=f"boat {sysid} fused")
-    ax.set_aspect("equal")
-    ax.set_xlabel("east x (m)")
-    ax.set_ylabel("north y (m)")
-    ax.set_title("Limfjord demo: tracks (local ENU)")
-    ax.legend(fontsize=7)
-    files.append(cfg.out / "tracks.png")
-    fig.savefig(files[-1], dpi=120)
-    plt.close(fig)
-
-    n = len(cfg.sysids)
-    fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n), squeeze=False, sharex=True)
-    for i, sysid in enumerate(cfg.sysids):
-        ax = axes[i, 0]
-        if sysid not in states or sysid not in truth:
-            continue
-        s, tr = states[sysid], truth[sysid]
-        tx, ty = np.interp(s["t_s"], tr["t_s"], tr["x_m"]), np.interp(s["t_s"], tr["t_s"], tr["y_m"])
-        g = gnss.get(sysid)
-        if g is not None and len(g["t_s"]):
-            gx, gy = np.interp(g["t_s"], tr["t_s"], tr["x_m"]), np.interp(g["t_s"], tr["t_s"], tr["y_m"])
-            ax.plot(g["t_s"], np.hypot(g["x_m"] - gx, g["y_m"] - gy), lw=0.5, color="0.7", label="raw GNSS")
-        ax.plot(s["t_s"], np.hypot(s["x_m"] - tx, s["y_m"] - ty), lw=0.9, label="fused (GCS)")
-        ax.plot(s["t_s"], s["sigma_pos_m"], "--", lw=0.8, label="fused 1-sigma")
-        gaps = np.flatnonzero(np.diff(s["t_s"]) > 0.3)
-        for g in gaps:
-            ax.axvspan(s["t_s"][g], s["t_s"][g + 1], color="red", alpha=0.15, lw=0)
-        ax.set_ylabel(f"boat {sysid} |e| (m)")
-        ax.legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("boat time (s); red: samples lost on the link")
-    fig.suptitle(f"Position error with {cfg.loss:.0%} packet loss (paper §5.5)")
-    files.append(cfg.out / "estimation_error.png")
-    fig.savefig(files[-1], dpi=120)
-    plt.close(fig)
-    return files

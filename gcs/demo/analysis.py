@@ -1,0 +1,191 @@
+"""The demo's results: what the GCS, the boats and the consoles wrote, read back and compared.
+
+Reads the output folder of :func:`gcs.demo.run_demo` (``states.jsonl``, ``truth.npz``, the
+GCS's tlog, the link and console logs) and makes the summary: per boat the fused position
+RMSE against truth and against raw GNSS, the cross-track error of the true track from the
+planned path (:func:`simulator.paths.cross_track_error`), mission progress, and the link
+statistics. Pure reading and arithmetic: no process is started here.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from gcs.bus.payloads import SCHEMA_GNSS, SCHEMA_PATH, SCHEMA_SAMPLE, SCHEMA_STATE
+from simulator.paths import cross_track_error
+
+if TYPE_CHECKING:
+    from .run import DemoConfig
+
+
+def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """The fused states the GCS wrote (``oceano.state/1`` lines of states.jsonl), per vessel, as arrays."""
+    rows: dict[int, list[dict]] = {}
+    for line in path.read_text().splitlines():
+        try:
+            p = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if p.get("schema") == SCHEMA_STATE:
+            rows.setdefault(p["sysid"], []).append(p)
+    out = {}
+    for sysid, ps in rows.items():
+        out[sysid] = {k: np.array([p[k] for p in ps], dtype=float) for k in ("t_s", "x_m", "y_m", "sigma_pos_m")}
+        out[sysid]["wall_s"] = np.array([p.get("wall_s", np.nan) for p in ps], dtype=float)
+        out[sysid]["last"] = ps[-1]
+    return out
+
+
+def load_truth(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """Truth written by ``oceano sim --truth-out FILE.npz`` (keys ``t_s_<sysid>``, ``x_m_<sysid>``, ...)."""
+    data = np.load(path)
+    out: dict[int, dict[str, np.ndarray]] = {}
+    for sysid in data["sysids"]:
+        s = int(sysid)
+        out[s] = {name: data[f"{name}_{s}"] for name in ("t_s", "x_m", "y_m")}
+    return out
+
+
+def _tracks(rows: dict[int, list[tuple[float, float, float]]]) -> dict[int, dict[str, np.ndarray]]:
+    """``(t_s, x_m, y_m)`` rows per vessel → arrays ``t_s``, ``x_m``, ``y_m`` per vessel."""
+    return {k: {"t_s": np.array([r[0] for r in v]), "x_m": np.array([r[1] for r in v]),
+                "y_m": np.array([r[2] for r in v])} for k, v in rows.items()}
+
+
+def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
+    """The raw GNSS positions the GCS received (from its tlog), per vessel: t_s, x_m, y_m."""
+    from dialect.messages import OCEANO_MESSAGE_IDS, SampleBatch, Valid, VesselSample, from_mavlink
+    from dialect.stream import Frame, FrameParser
+
+    from gcs.tlog import read_tlog
+
+    rows: dict[int, list[tuple[float, float, float]]] = {}
+    parser = FrameParser(datagram=True)
+    for _, raw in read_tlog(tlog):
+        for ev in parser.feed(raw):
+            if not isinstance(ev, Frame) or ev.msgid not in OCEANO_MESSAGE_IDS:
+                continue
+            value = from_mavlink(ev.message)
+            samples = value.samples if isinstance(value, SampleBatch) else (
+                (value,) if isinstance(value, VesselSample) else ())
+            for smp in samples:
+                if smp.valid & Valid.X and smp.valid & Valid.Y:
+                    rows.setdefault(ev.sysid, []).append((smp.t_s, smp.x_m, smp.y_m))
+    return _tracks(rows)
+
+
+def load_standard_samples(path: Path, schema: str = SCHEMA_GNSS) -> dict[int, dict[str, np.ndarray]]:
+    """What standard boats sent, from states.jsonl: their receivers' raw fixes (``oceano.gnss/1``,
+    from GPS_RAW_INT) by default, or the positions they reported (``oceano.sample/1``)."""
+    rows: dict[int, list[tuple[float, float, float]]] = {}
+    if not path.exists():
+        return {}
+    for line in path.read_text().splitlines():
+        if f'"{schema}"' not in line:
+            continue
+        p = json.loads(line)
+        if p["x_m"] is not None and p["y_m"] is not None and math.isfinite(p["x_m"]):
+            rows.setdefault(p["sysid"], []).append((p["t_s"], p["x_m"], p["y_m"]))
+    return _tracks(rows)
+
+
+def _rmse(err: np.ndarray) -> float:
+    err = err[np.isfinite(err)]
+    return float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan
+
+
+def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> np.ndarray:
+    """Distance (m) of each point of ``track`` (``t_s``, ``x_m``, ``y_m``) from the truth at its time."""
+    tx = np.interp(track["t_s"], truth["t_s"], truth["x_m"])
+    ty = np.interp(track["t_s"], truth["t_s"], truth["y_m"])
+    return np.hypot(track["x_m"] - tx, track["y_m"] - ty)
+
+
+def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """The last path the GCS planned for each vessel (``oceano.path/1`` lines of states.jsonl)."""
+    out: dict[int, dict[str, np.ndarray]] = {}
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines():
+        if f'"{SCHEMA_PATH}"' not in line:
+            continue
+        p = json.loads(line)
+        out[p["sysid"]] = {"x_m": np.array(p["x_m"]), "y_m": np.array(p["y_m"])}
+    return out
+
+
+def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
+    out: dict = {"boats": {}, "config": {"boats": cfg.boats, "standard_boats": cfg.standard_boats, "loss": cfg.loss,
+                                         "speed": cfg.speed, "seed": cfg.seed}}
+    states, truth, gnss = load_run(cfg)
+    reported = load_standard_samples(cfg.out / "states.jsonl", SCHEMA_SAMPLE)
+    paths = load_paths(cfg.out / "states.jsonl")
+    gcs_summary = {}
+    if (cfg.out / "gcs_summary.json").exists():
+        try:
+            gcs_summary = {v["sysid"]: v for v in json.loads((cfg.out / "gcs_summary.json").read_text())["vessels"]}
+        except (json.JSONDecodeError, KeyError):
+            pass
+    for sysid in cfg.sysids:
+        b: dict = {"finished": bool(finished.get(sysid, False)),
+                   "kind": "standard" if sysid > cfg.boats else "oceano"}
+        if sysid in gcs_summary and "uplink" in gcs_summary[sysid]:
+            b["uplink"] = gcs_summary[sysid]["uplink"]
+        s, tr = states.get(sysid), truth.get(sysid)
+        if s is not None:
+            mission = s["last"].get("mission", {})
+            b["mission_progress"] = mission.get("progress")
+            b["states"] = int(len(s["t_s"]))
+        if s is not None and tr is not None and len(tr.get("t_s", [])):
+            b["fused_rmse_m"] = _rmse(position_error_m(s, tr))
+            for key, source in (("gnss_rmse_m", gnss), ("reported_rmse_m", reported)):
+                g = source.get(sysid)
+                if g is not None and len(g["t_s"]):
+                    b[key] = _rmse(position_error_m(g, tr))
+            path = paths.get(sysid)
+            if path is not None:
+                xte = cross_track_error(tr["x_m"], tr["y_m"], path["x_m"], path["y_m"])
+                b["cross_track_rms_m"] = _rmse(xte)
+                b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
+        out["boats"][str(sysid)] = b
+    for name in ("link.json", "link_std.json", "gcs_summary.json"):
+        p = cfg.out / name
+        if p.exists():
+            try:
+                out[name.removesuffix(".json")] = json.loads(p.read_text())
+            except json.JSONDecodeError:
+                pass
+    consoles = {}
+    for k in range(cfg.consoles):
+        p = cfg.out / f"console{k + 1}.log"
+        if p.exists():
+            counts: dict[str, int] = {}
+            for line in p.read_text().splitlines():
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+                key = rec.get("key", "")
+                if key.endswith("/state"):
+                    counts[key] = counts.get(key, 0) + 1
+            consoles[f"console{k + 1}"] = counts
+    out["consoles"] = consoles
+    out["published_states"] = {str(k): int(len(v["t_s"])) for k, v in states.items()}
+    return out
+
+
+def load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
+    """States, truth and raw GNSS of every boat (oceano boats: from the tlog; standard boats: the
+    receiver fixes of their GPS_RAW_INT)."""
+    states = load_states(cfg.out / "states.jsonl") if (cfg.out / "states.jsonl").exists() else {}
+    truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
+    if (cfg.out / "truth_std.npz").exists():
+        truth.update(load_truth(cfg.out / "truth_std.npz"))
+    gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
+    gnss.update(load_standard_samples(cfg.out / "states.jsonl"))
+    return states, truth, gnss
