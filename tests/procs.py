@@ -12,7 +12,7 @@ from pathlib import Path
 
 from gcs.demo import free_udp_port  # noqa: F401 (re-exported for the tests)
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 
 
 @contextlib.contextmanager
