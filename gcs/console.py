@@ -313,7 +313,7 @@ class ConsoleFeed:
     a GCS put while the console was apart from it is not missed.
     """
 
-    def __init__(self, view: FleetView, json_lines: bool, matching: Mapping[str, Any]) -> None:
+    def __init__(self, view: FleetView, json_lines: bool, matching: Mapping[str, bool]) -> None:
         self.view = view
         self.json_lines = bool(json_lines)
         self.matching = dict(matching)

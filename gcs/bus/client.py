@@ -223,8 +223,8 @@ class FleetWatch:
         self._pending = 0
         self._lock = threading.Lock()
         self._queriers: dict[str, zenoh.Querier] = {}
-        #: The matching status of each kind's querier when it was declared.
-        self.matching: dict[str, Any] = {}
+        #: Whether each kind's querier matched a queryable when it was declared.
+        self.matching: dict[str, bool] = {}
 
     def start(self) -> FleetWatch:
         """Declare the subscribers and queriers, then ask for the latest values and tokens."""
@@ -241,7 +241,7 @@ class FleetWatch:
                 every_vessel(self.fleet, kind), target=zenoh.QueryTarget.ALL,
                 consolidation=zenoh.ConsolidationMode.NONE, timeout=self.timeout_s)
             self._queriers[kind] = querier
-            self.matching[kind] = querier.matching_status
+            self.matching[kind] = querier.matching_status.matching
             querier.declare_matching_listener(
                 lambda st, kind=kind: put(SourceMatching(kind, st.matching)))
         self.ask(KINDS)
