@@ -46,7 +46,7 @@ def display_rows(states, geo):  # pragma: no cover - compiled
         out[i, 9] = np.rint(s[HDG] * 1e4) / 1e4
         out[i, 10] = np.rint(s[YAW] * 1e4) / 1e4
         out[i, 11] = np.rint(s[SHDG] * 1e4) / 1e4
-        # Linearised at the origin: see GcsCore._geo.
+        # Linearised at the origin: see gcs.core.payloads.Payloads.geo.
         lat = lat0 + (y - x * x * curv) * dlat
         out[i, 12] = np.rint(lat * 1e8) / 1e8
         out[i, 13] = np.rint((lon0 + x * dlon * (cos0 / math.cos(math.radians(lat)))) * 1e8) / 1e8

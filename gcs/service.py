@@ -179,7 +179,7 @@ class GcsService:
 
         io = VesselIO(samples=lambda sysid, samples, hb: self._on_standard(name, network, sysid, samples, hb),
                       mission=lambda sysid: self._standard_mission(vid(sysid)),
-                      progress=lambda sysid: self.core.dirty.add(vid(sysid)),
+                      progress=lambda sysid: self.core.mark_dirty([vid(sysid)]),
                       notice=lambda level, text, sysid: self._execute([Notice(level, text, vid(sysid))]),
                       clock=self.clock, origin=self.config.origin, rates_hz=self.core.standard_rates_hz,
                       # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
@@ -201,8 +201,7 @@ class GcsService:
                                               separators=(",", ":")) + "\n")
 
     def _standard_mission(self, vid: int):
-        v = self.core.vessels.get(vid)
-        return v.path if v is not None and v.kind != "oceano" else None
+        return self.core.stock_mission(vid)
 
     def _on_standard(self, link: str, network: int, sysid: int, samples: list, heartbeat: dict) -> None:
         try:
@@ -333,8 +332,7 @@ class GcsService:
             self._fault(f"publish.{a.what}", exc)
 
     def _assign_configured(self, vid: int) -> None:
-        v = self.core.vessels.get(vid)
-        if vid in self._assigned or (v is not None and v.path is not None):
+        if vid in self._assigned or self.core.has_mission(vid):
             return
         for m in self.config.missions:
             if m.vid == vid:
@@ -397,8 +395,7 @@ class GcsService:
         for v in self.core.vessels.values():
             if v.network != 0:
                 continue  # one MAVLink system id space: network 0's vessels (the others are on Zenoh)
-            rec = self.core.registry.vessels.get(v.vid)
-            frames.append(self._mav_out.heartbeat(v.sysid, v.mode, v.armed, rec.lost if rec else True))
+            frames.append(self._mav_out.heartbeat(v.sysid, v.mode, v.armed, self.core.is_lost(v.vid)))
             if v.fused is not None:
                 frames += self._mav_out.position(self.core.state_payload(v), boot_ms)
         for f in frames:
@@ -441,13 +438,13 @@ class GcsService:
             return
         if force or now_s - self._last_estimates >= 1.0:
             self._last_estimates = now_s
-            self.core.dirty.update(s for s, v in self.core.vessels.items() if v.fused is not None)
+            self.core.mark_estimates_dirty()
         if self.core.dirty and (force or now_s >= self._store_retry_at):
-            dirty, self.core.dirty = self.core.dirty, set()
+            dirty = self.core.take_dirty()
             try:
                 self._store.save(self.core.snapshot(sorted(dirty)))
             except StoreError as exc:  # a full disk must not stop fusion: keep it dirty, retry in 1 s
-                self.core.dirty |= dirty
+                self.core.mark_dirty(dirty)
                 self._store_retry_at = now_s + 1.0
                 kind = str(exc.__cause__ or exc)
                 if kind not in self._store_logged:

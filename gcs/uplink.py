@@ -4,13 +4,16 @@ Sans-IO: the GCS core asks each machine for its next frame when the GCS's slot o
 has room, and feeds it the vessel's acknowledgements. Timing follows the MAVLink mission
 protocol's recommendations (1.5 s for an acknowledgement, 5 retries) stretched by the link:
 a vessel answers only in its own slot, so an acknowledgement can take a whole cycle plus the
-frames' airtime, and the timeout is never shorter than that.
+frames' airtime, and the timeout is never shorter than that. :class:`PathUplink` is the oceano
+boat's :class:`gcs.core.mission.MissionUplink`; :class:`MissionBook` is the bookkeeping every
+mission uplink shares (its counters and its durable record).
 """
 
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,6 +21,10 @@ from dialect._generated import oceano as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
 
 from .errors import GcsError
+
+if TYPE_CHECKING:
+    from .core.mission import MissionSettings
+    from .store import PathRecord
 
 
 class UplinkError(GcsError, RuntimeError):
@@ -58,7 +65,30 @@ class PathProgress:
     total: int
 
 
-class PathUplink:
+class MissionBook:
+    """Counters and the durable record, kept alike by every mission uplink (a mixin)."""
+
+    path_id: int
+    points: np.ndarray
+    held_first: int
+    windows_sent: int
+    windows_acked: int
+    retries_total: int
+    failures: int
+    last_ack_delay_s: float | None
+
+    def counters(self) -> dict:
+        """``windows_sent``, ``windows_acked``, ``retries``, ``failures``, ``last_ack_delay_s``."""
+        return {"windows_sent": self.windows_sent, "windows_acked": self.windows_acked,
+                "retries": self.retries_total, "failures": self.failures, "last_ack_delay_s": self.last_ack_delay_s}
+
+    def to_record(self, payload: dict) -> PathRecord:
+        from .store import PathRecord
+
+        return PathRecord(self.path_id, self.points, self.held_first, self.held_end, self.current_index, payload)
+
+
+class PathUplink(MissionBook):
     """Keeps a window of a planned path on one vessel ahead of its progress.
 
     Parameters
@@ -107,6 +137,22 @@ class PathUplink:
         self.acks_clamped = 0  # reports past the path's end, taken only up to it
         self.lowest_index_sent: int | None = None  # in this process: a restart must not go below what was held
 
+    @classmethod
+    def plan(cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings) -> PathUplink:
+        return cls(sysid, path_id, points, window_points=settings.window_points,
+                   lookahead_points=settings.lookahead_points, timing=settings.timing)
+
+    @classmethod
+    def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> PathUplink:
+        """Resume a stored path: the vessel holds ``held_first..held_end`` and is at ``current_index``."""
+        up = cls(sysid, record.path_id, record.points, window_points=settings.window_points,
+                 lookahead_points=settings.lookahead_points, timing=settings.timing,
+                 start_index=record.held_first, held_end=record.held_end)
+        up.current_index = record.current_index
+        # a held window counts as acknowledged: the next one continues the path (no WINDOW_NEW_PATH)
+        up.windows_acked = 1 if record.held_end > record.held_first else 0
+        return up
+
     @property
     def total(self) -> int:
         return len(self.points)
@@ -115,6 +161,9 @@ class PathUplink:
     def finished(self) -> bool:
         """The vessel reached the last point."""
         return self.held_end >= self.total and self.current_index >= self.total - 1
+
+    def details(self) -> dict:
+        return {}
 
     def next_frame(self, now_s: float, cycle_s: float, airtime_s: float) -> tuple[PathWindow | None,
                                                                                    list[UplinkFailed]]:

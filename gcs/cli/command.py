@@ -19,7 +19,7 @@ from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from gcs.commands import VERBS, describe_verbs
+    from gcs.core.commands import VERBS, describe_verbs
 
     # The verbs and their arguments come from the table the GCS validates against.
     parser.formatter_class = argparse.RawDescriptionHelpFormatter

@@ -11,7 +11,7 @@ import pytest
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.commands import VERBS, CommandError, describe_verbs
+from gcs.core.commands import VERBS, CommandError, describe_verbs
 from gcs.core import CoreConfig, GcsCore
 
 

@@ -15,7 +15,7 @@ import pytest
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.commands import CommandError
+from gcs.core.commands import CommandError
 from gcs.config import GcsConfig, LinkConfig
 from gcs.service import CommandFailed, GcsService
 

@@ -4,7 +4,11 @@
 bytes they received (``receive``) and call ``tick`` often; both return :class:`Action` values
 for the service to carry out: frames to send, payloads to publish, liveliness changes,
 notices. Operator commands (``command``) take and return plain dicts. Nothing here touches a
-socket, a clock or Zenoh, so every rule is testable on a simulated clock.
+socket, a clock or Zenoh, so every rule is testable on a simulated clock. The core composes
+its parts: one :class:`~gcs.core.channel.Channel` per network, the payload builders
+(:mod:`gcs.core.payloads`), the path checks (:mod:`gcs.core.paths`), the durable records
+(:mod:`gcs.core.durability`), the verb table (:mod:`gcs.core.commands`), and a
+:class:`~gcs.core.mission.MissionUplink` per vessel with a path.
 
 The channel is time-divided (:mod:`gcs.linkplan`): each cycle starts with the GCS HEARTBEAT
 beacon, followed by the GCS's uplink (origin, link plans, commands, sub-waypoint windows,
@@ -15,16 +19,17 @@ the payloads; their samples come in through :meth:`GcsCore.ingest_samples` rathe
 frames, their link traffic is reserved as contention airtime in the plan, the uplink sends
 them nothing (no origin, link plan or windows: they know no oceano dialect), and their
 commands and mission windows leave the core as :class:`Drive` actions and a
-:class:`gcs.standard.StandardMission` that the MAVSDK shell carries out.
+:class:`gcs.standard.StandardMission` that the MAVSDK shell carries out. Over 600 lines as
+one responsibility: the core's event handling and its uplink scheduling, which share every
+table the parts keep.
 """
 
 from __future__ import annotations
 
-import functools
 import heapq
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -33,162 +38,28 @@ from dialect._generated import oceano as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode, mode_name
 from dialect.signing import SignatureVerifier
-from dialect.stream import REJECTED_KINDS, BadFrame, BadKind, Encoder, Frame, FrameParser
-from planner import GeoOrigin, VehicleLimits, load_mission, plan_path
+from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
+from planner import VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
-from ._display import display_rows
-from .commands import MAX_OFFSET_M, CommandError, validate
-from .fusion import FusedState, Fusion
-from .linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
-from .registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
-from .uplink import CommandUplink, PathUplink, UplinkTiming
-from .vessel_id import STRIDE, VesselIdError, describe, vessel_id
+from ..fusion import FusedState, Fusion
+from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
+from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
+from ..uplink import CommandUplink
+from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
+from . import durability, paths
+from .channel import REPLAN_MIN_INTERVAL_S, Channel
+from .commands import CommandError, validate
+from .mission import MissionUplink, mission_type
+from .model import Acked, Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
+from .payloads import Payloads
 
-SCHEMA_STATE = "oceano.state/1"
-SCHEMA_PATH = "oceano.path/1"
-SCHEMA_LINK = "oceano.link/1"
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
-REPLAN_MIN_INTERVAL_S = 0.25
 MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
 #: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
 LOST_CYCLES = 2.5
-#: The dialect codes positions within ±20 971.51 m of the origin: a planned point outside is refused.
-MAX_POSITION_M = 20_971.0
-
-
-# ------------------------------------------------------------------------------ actions
-@dataclass(frozen=True)
-class Send:
-    link: str
-    addr: object
-    data: bytes
-
-
-@dataclass(frozen=True)
-class Publish:
-    what: str  # "state" | "path" | "link"
-    vid: int  # vessel id (gcs.vessel_id)
-    payload: dict
-
-
-@dataclass(frozen=True)
-class Alive:
-    vid: int
-    alive: bool
-
-
-@dataclass(frozen=True)
-class Drive:
-    """An operation for a standard vessel's MAVSDK shell: ``arm``, or ``mode`` (arg: Rover custom mode)."""
-
-    vid: int
-    op: str
-    arg: int = 0
-
-
-@dataclass(frozen=True)
-class Forget:
-    """A vessel silent for the retention time: drop its bus keys and stored rows."""
-
-    vid: int
-
-
-@dataclass(frozen=True)
-class Notice:
-    level: str  # "info" | "warning" | "error"
-    text: str
-    vid: int | None = None
-
-
-Action = Send | Publish | Alive | Notice | Drive | Forget
-
-
-@dataclass(frozen=True)
-class CoreConfig:
-    """Tuning of the core; every time is seconds, every distance metres."""
-
-    fleet: str = "default"
-    origin: GeoOrigin = GeoOrigin(57.0525, 9.9270, 0.0)
-    lost_after_s: float = 3.0
-    baud: int = 9600
-    rate_hz: float = 5.0
-    cycle_s: float = 1.0
-    uplink_reserve: float = 0.15
-    spacing_m: float = 2.0
-    window_points: int = 20
-    lookahead_points: int = 30
-    limits: VehicleLimits = VehicleLimits()
-    timing: UplinkTiming = UplinkTiming()
-    link_stats_period_s: float = 1.0
-    release_slot_after_s: float = 30.0
-    join_distance_m: float = 5.0
-    #: Stream traffic reserved per standard vessel (B/s); None: priced by
-    #: :func:`dialect.budget.standard_boat` at the rates the GCS sets (``standard_rates_hz``).
-    standard_bytes_per_s: float | None = None
-    standard_rates_hz: tuple[tuple[str, float], ...] = ()  # () = dialect.budget.REDUCED_STREAM_HZ
-    standard_window_items: int = 8
-    standard_refill_items: int = 2
-    standard_every: int = 10  # a mission item every N sub-waypoints on a straight
-    #: Admission: the fleet's vessel ids (empty: anyone who passes the signature check).
-    roster: frozenset[int] = frozenset()
-    retention_s: float = 600.0  # a vessel silent this long is forgotten (plan, bus, state DB)
-    max_lead_s: float = 10.0  # how far a signed telemetry timestamp may lead the wall clock
-    max_path_m: float = 50_000.0  # an operator's path, at most (m)
-    max_points: int = 50_000  # sub-waypoints of one path, at most
-    geofence: object = None  # shapely (Multi)Polygon in the local frame: paths must stay inside
-
-
-@dataclass
-class Acked:
-    """An uplink message retried until an OCEANO_ACK names its id and reference."""
-
-    message: object
-    msgid: int
-    ref: int
-    sent_at: float = -math.inf
-    retries: int = 0
-    done: bool = False
-
-
-@dataclass
-class Vessel:
-    """One vessel as the core knows it, keyed by its vessel id (:mod:`gcs.vessel_id`)."""
-
-    vid: int
-    kind: str = "oceano"
-    mode: int | None = None
-    armed: bool = False
-    system_status: int = 0
-    mav_type: int = 0
-    fused: FusedState | None = None
-    samples: int = 0
-    setup: list[Acked] = field(default_factory=list)
-    commands: CommandUplink | None = None
-    path: PathUplink | None = None
-    path_payload: dict | None = None
-    next_path_id: int = 1
-    plan_id_acked: int = -1
-    reached: int = -1
-    bad_decode: int = 0
-    last_boot_ms: int = -1
-    signs: bool = False  # it signs its telemetry: its slot must hold the 13 signature bytes
-    authenticated: bool = False  # a frame of it passed the signature check: unsigned ones are refused
-
-    @property
-    def sysid(self) -> int:
-        """MAVLink system id on the vessel's network (the target of its uplink frames)."""
-        return self.vid % STRIDE
-
-    @property
-    def network(self) -> int:
-        return self.vid // STRIDE
-
-    @property
-    def name(self) -> str:
-        return describe(self.vid)
 
 
 class GcsCore:
@@ -211,18 +82,11 @@ class GcsCore:
         self._vessel_keys = dict(vessel_keys or {})
         self._wall = wall
         self._next_path_id = 1  # one counter for the fleet: a path id is never reused (gcs.store)
-        self._encoders: dict[int, Encoder] = {}  # per network: each channel sees its own sequence
         self._link_network: dict[str, int] = {}
         # One radio channel per network, each with its own time-division plan and cycle.
-        self.plans: dict[int, ChannelPlan] = {}
-        self._plan_ids: dict[int, int] = {}
-        self._plan_keys: dict[int, tuple] = {}
-        self._next_cycle_s: dict[int, float] = {}
-        self._rr: dict[int, int] = {}  # round-robin start of each network's uplink
+        self.channels: dict[int, Channel] = {}
         self._next_slot_check_s = -math.inf
-        self._replan_due: dict[int, float] = {}  # network -> time of the latest reason to replan
-        self._last_replan_s: dict[int, float] = {}
-        self._members: dict[int, set[int]] = {}  # network -> vessel ids in the registry
+        self.payloads = Payloads(config.fleet, config.origin)
         self._link_due: list[tuple[float, int]] = []  # heap of (next link report s, vessel id)
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
@@ -265,23 +129,31 @@ class GcsCore:
     @property
     def plan(self) -> ChannelPlan | None:
         """Network 0's channel plan (the only one of a single-channel fleet); see :attr:`plans`."""
-        return self.plans.get(0)
+        ch = self.channels.get(0)
+        return None if ch is None else ch.plan
 
-    def _encoder(self, network: int) -> Encoder:
-        enc = self._encoders.get(network)
-        if enc is None:
+    @property
+    def plans(self) -> dict[int, ChannelPlan]:
+        """Each network's channel plan (a new dict: change plans through the core)."""
+        return {n: ch.plan for n, ch in self.channels.items() if ch.plan is not None}
+
+    def channel(self, network: int) -> Channel:
+        """The channel of ``network`` (made on first use)."""
+        ch = self.channels.get(network)
+        if ch is None:
             key = self._signing_key
             if key is None and self._vessel_keys:
                 key = next(iter(self._vessel_keys.values()))  # replaced per frame (key_for)
-            enc = self._encoders[network] = Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID, signing_key=key)
-        return enc
+            ch = self.channels[network] = Channel(network, Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID,
+                                                                   signing_key=key))
+        return ch
 
     def key_for(self, vid: int) -> bytes | None:
         """The key that signs frames for vessel ``vid``: its own, else the fleet's."""
         return self._vessel_keys.get(vid, self._signing_key)
 
     def _encode_for(self, v: Vessel, message) -> bytes:
-        return self._encoder(v.network).encode(message, key=self.key_for(v.vid))
+        return self.channel(v.network).encoder.encode(message, key=self.key_for(v.vid))
 
     def parser(self, link: str) -> FrameParser:
         if link not in self._parsers:
@@ -338,15 +210,14 @@ class GcsCore:
         of the request.
         """
         actions: list[Action] = []
-        for network, asked_s in list(self._replan_due.items()):
-            t = asked_s if now_s is None else max(now_s, asked_s)
-            if t - self._last_replan_s.get(network, -math.inf) >= REPLAN_MIN_INTERVAL_S:
+        for network, ch in list(self.channels.items()):
+            t = ch.replan_time(now_s)
+            if t is not None:
                 actions += self._replan_pending(t, network)
         return actions
 
     def _replan_pending(self, now_s: float, network: int) -> list[Action]:
-        self._replan_due.pop(network, None)
-        self._last_replan_s[network] = now_s
+        self.channel(network).replan_taken(now_s)
         return self._replan(now_s, network)
 
     @property
@@ -438,14 +309,14 @@ class GcsCore:
         for ev in self.registry.seen(vid, f.compid, f.seq, link, addr, now_s):
             actions.extend(self._registry_event(ev, now_s))
         v = self.vessels.get(vid)
-        if v is None or v.kind != "oceano":
+        if v is None or not v.oceano:
             return  # a standard vessel's frames on an oceano link: MAVSDK reads its own link
         if f.authenticated:
             v.authenticated = True
         # Without keys a signature cannot be checked; it still makes the frames longer.
         if f.signed and not v.signs and (f.authenticated or not self.verifying(link)):
             v.signs = True
-            self._replan_due[v.network] = now_s  # its frames are longer than its slot was planned for
+            self.channel(v.network).ask_replan(now_s)  # its frames are longer than its slot was planned for
         try:
             if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
                 v.mode = msg.custom_mode
@@ -463,7 +334,7 @@ class GcsCore:
                 pending.setdefault(vid, []).extend(samples)
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 ack = dm.PathAck.from_mavlink(msg)
-                if v.path is not None:
+                if v.path is not None:  # an oceano vessel's: a PathUplink
                     before = (v.path.held_end, v.path.current_index)
                     v.path.on_ack(ack, now_s)
                     if (v.path.held_end, v.path.current_index) != before:
@@ -503,7 +374,7 @@ class GcsCore:
         vessels = [self.vessels[s.vid] for s in states]
         for v, state in zip(vessels, states):
             v.fused = state
-        return [Publish("state", v.vid, p) for v, p in zip(vessels, self._state_payloads(vessels, states))]
+        return [Publish("state", v.vid, p) for v, p in zip(vessels, self.payloads.states(vessels, states))]
 
     def _same_origin(self, o: dm.Origin) -> bool:
         ref = self.config.origin
@@ -514,26 +385,26 @@ class GcsCore:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.vid, Vessel(ev.vid))
             if not ev.again:  # new in the registry
-                self._members.setdefault(v.network, set()).add(ev.vid)
+                self.channel(v.network).members.add(ev.vid)
                 # its first link report at the next tick, then a period after its own: the
                 # reports of a fleet stay spread over the second instead of leaving in a burst
                 heapq.heappush(self._link_due, (now_s, ev.vid))
             self.dirty.add(ev.vid)
             found = "found again" if ev.again else "found"
-            if v.kind != "oceano":
+            ch = self.channel(v.network)
+            if not v.oceano:
                 out = [Alive(ev.vid, True), Notice("info", f"{v.kind} {v.name} {found}", ev.vid)]
-                if self._plan_keys.get(v.network) != self._traffic_key(now_s, v.network):
-                    self._replan_due[v.network] = now_s
+                if ch.plan_key != self._traffic_key(now_s, v.network):
+                    ch.ask_replan(now_s)
                 return out
             if v.commands is None:
                 v.commands = CommandUplink(v.sysid, timing=self.config.timing)
             self._queue_origin(v)
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
-            plan = self.plans.get(v.network)
-            if plan is None or plan.slot_of(v.sysid) is None:
+            if ch.plan is None or ch.plan.slot_of(v.sysid) is None:
                 # at the next flush or tick: a fleet appearing at once is planned once, not
                 # once per vessel (a thousand replans of 250-vessel networks took a second)
-                self._replan_due[v.network] = now_s
+                ch.ask_replan(now_s)
             else:
                 self._queue_plan(v)  # it kept its slot; it may have rebooted and forgotten it
             return out
@@ -561,10 +432,11 @@ class GcsCore:
         self._pending.pop(vid, None)
         self._standard_seq.pop(vid, None)
         self.dirty.discard(vid)
-        network = vid // STRIDE
-        self._members.get(network, set()).discard(vid)
-        if v is not None and network in self.plans:
-            self._replan_due[network] = now_s
+        ch = self.channels.get(vid // STRIDE)
+        if ch is not None:
+            ch.members.discard(vid)
+            if v is not None and ch.plan is not None:
+                ch.ask_replan(now_s)
         self.stats["vessels_forgotten"] += 1
         return [Forget(vid), Notice("warning", f"{describe(vid)} forgotten: silent for {silent_s:.0f} s "
                                                f"(retention {self.config.retention_s:g} s)", vid)]
@@ -577,7 +449,7 @@ class GcsCore:
                              mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0))
 
     def _queue_plan(self, v: Vessel) -> None:
-        plan = self.plans.get(v.network)
+        plan = self.channel(v.network).plan
         if plan is None or plan.slot_of(v.sysid) is None:
             return
         v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
@@ -589,30 +461,15 @@ class GcsCore:
         keep = self.config.release_slot_after_s
         out: dict[int, list[VesselTraffic]] = {}
         records = self.registry.vessels
-        vids = records if network is None else self._members.get(network, ())
+        vids = records if network is None else self.channel(network).members
         for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep):
             net, sysid = divmod(vid, STRIDE)
             v = self.vessels.get(vid)
-            if v is not None and v.kind != "oceano":
+            if v is not None and not v.oceano:
                 out.setdefault(net, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
             else:
                 out.setdefault(net, []).append(VesselTraffic(sysid))
         return out
-
-    def _slot_released(self, now_s: float, network: int) -> bool:
-        """Whether a vessel of ``network``'s plan has been silent for ``release_slot_after_s``.
-
-        Vessels that join are replanned for when they are found; leaving is the only change
-        this looks for, without building the traffic of the whole fleet (1 ms a second).
-        """
-        keep = self.config.release_slot_after_s
-        records = self.registry.vessels
-        base = network * STRIDE
-        for sysid, _ in self._plan_keys.get(network, ()):
-            r = records.get(base + sysid)
-            if r is None or now_s - r.last_seen_s > keep:
-                return True
-        return False
 
     def _traffic_key(self, now_s: float, network: int) -> tuple:
         return tuple((t.sysid, t.kind) for t in self._traffic(now_s, network).get(network, []))
@@ -624,8 +481,8 @@ class GcsCore:
 
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])
-        self._plan_keys[network] = tuple((t.sysid, t.kind) for t in active)
-        plan_id = self._plan_ids[network] = self._plan_ids.get(network, 0) % 65535 + 1
+        ch = self.channel(network)
+        plan_id = ch.next_plan_id(tuple((t.sysid, t.kind) for t in active))
         where = f" on network {network}" if network else ""
         try:
             # One slot length for every vessel of the network: signed if any of them signs.
@@ -635,11 +492,10 @@ class GcsCore:
                                 signed=signed, plan_id=plan_id)
         except LinkPlanError as exc:
             return [Notice("error", f"{exc}{where}")]
-        self.plans[network] = plan
+        ch.install(plan, now_s)
         # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
         self.registry.lost_after_s = max(self.config.lost_after_s,
                                          LOST_CYCLES * max(p.cycle_s for p in self.plans.values()))
-        self._next_cycle_s.setdefault(network, now_s)
         for slot in plan.slots:
             self._queue_plan(self.vessels[network * STRIDE + slot.sysid])
         std = len(active) - len(plan.slots)
@@ -656,20 +512,18 @@ class GcsCore:
         for ev in self.registry.tick(now_s):
             actions.extend(self._registry_event(ev, now_s))
         actions += self._due_replans(now_s)
-        if self.plans and now_s >= self._next_slot_check_s:
+        planned = [ch for ch in self.channels.values() if ch.plan is not None]
+        if planned and now_s >= self._next_slot_check_s:
             # Slots are released after tens of seconds of silence: a check a second is plenty.
             self._next_slot_check_s = now_s + SLOT_CHECK_PERIOD_S
-            for network in [n for n in self.plans if self._slot_released(now_s, n)]:
-                actions.extend(self._replan_pending(now_s, network))  # a vessel silent for long gives its slot back
-        for network, plan in self.plans.items():
-            due = self._next_cycle_s.get(network)
-            if due is not None and now_s >= due:
-                # Keep the cycle's phase; skip whole cycles if the caller was late.
-                missed = math.floor((now_s - due) / plan.cycle_s)
-                self._next_cycle_s[network] = due + (missed + 1) * plan.cycle_s
-                if network in self._replan_due:  # the cycle sends the plan: make it current
-                    actions.extend(self._replan_pending(now_s, network))
-                actions.extend(self._cycle(now_s, network))
+            keep = self.config.release_slot_after_s
+            for ch in [ch for ch in planned if ch.released(self.registry.vessels, now_s, keep)]:
+                actions.extend(self._replan_pending(now_s, ch.network))  # a vessel silent for long gives its slot back
+        for ch in planned:
+            if ch.cycle_due(now_s):
+                if ch.replan_due is not None:  # the cycle sends the plan: make it current
+                    actions.extend(self._replan_pending(now_s, ch.network))
+                actions.extend(self._cycle(now_s, ch.network))
         # Link reports, each vessel a period after its last (a heap of due times: with a
         # thousand vessels a scan of all of them at every tick cost 5 % of a core).
         period = self.config.link_stats_period_s
@@ -681,15 +535,6 @@ class GcsCore:
             heapq.heappush(self._link_due, (now_s + period, vid))
         return actions
 
-    def _destinations(self, network: int) -> list[tuple[str, object]]:
-        seen: dict[tuple[str, str], tuple[str, object]] = {}
-        records = self.registry.vessels
-        for vid in self._members.get(network, ()):
-            r = records[vid]
-            if r.kind == "oceano" and not r.lost:
-                seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
-        return list(seen.values())
-
     def _send_to(self, v: Vessel, data: bytes) -> Send | None:
         rec = self.registry.vessels.get(v.vid)
         if rec is None:
@@ -699,15 +544,16 @@ class GcsCore:
         return Send(rec.link, rec.addr, data)
 
     def _cycle(self, now_s: float, network: int) -> list[Action]:
-        plan = self.plans[network]
+        ch = self.channels[network]
+        plan = ch.plan
         actions: list[Action] = []
         heartbeat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
                                                   mav.MAV_STATE_ACTIVE, 3)
         budget = plan.uplink_bytes_per_cycle
         bps = plan.bytes_per_s
         records = self.registry.vessels
-        vessels = [v for v in (self.vessels.get(vid) for vid in sorted(self._members.get(network, ()))
-                               if not records[vid].lost) if v is not None and v.kind == "oceano"]
+        vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members)
+                               if not records[vid].lost) if v is not None and v.oceano]
         self.stats["beacons"] += 1
         if self._signing_key is None and self._vessel_keys:
             # No fleet key: each boat holds only its own, so the beacon goes once per vessel,
@@ -717,16 +563,13 @@ class GcsCore:
                 budget -= len(beacon) if i else 0
                 actions.append(Send(records[v.vid].link, records[v.vid].addr, beacon))
         else:
-            beacon = self._encoder(network).encode(heartbeat)
-            for link, addr in self._destinations(network):
+            beacon = ch.encoder.encode(heartbeat)
+            for link, addr in ch.destinations(records):
                 actions.append(Send(link, addr, beacon))
         if not vessels:
             return actions
         # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
-        rr = self._rr.get(network, 0)
-        start = rr % len(vessels)
-        self._rr[network] = rr + 1
-        order = vessels[start:] + vessels[:start]
+        order = ch.round_robin(vessels)
         progress = True
         while progress and budget >= MIN_FRAME_BYTES:
             progress = False
@@ -747,10 +590,11 @@ class GcsCore:
         return actions
 
     def _next_uplink(self, v: Vessel, now_s: float, budget: int, bps: float) -> tuple[bytes | None, list]:
-        plan = self.plans.get(v.network)
+        ch = self.channel(v.network)
+        plan = ch.plan
         cycle = plan.cycle_s if plan else self.config.cycle_s
         timing = self.config.timing
-        encoder = self._encoder(v.network)
+        encoder = ch.encoder
         for item in v.setup:
             if now_s - item.sent_at >= timing.timeout(cycle, 0.05):
                 if encoder.max_frame_len(item.msgid) > budget:
@@ -769,7 +613,8 @@ class GcsCore:
             if events:
                 return None, events
         origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
-        if v.path is not None and not origin_pending:  # local points mean nothing without our origin
+        if v.path is not None and not origin_pending:  # an oceano vessel's PathUplink; local points mean
+            # nothing without our origin
             window, events = v.path.next_frame(now_s, cycle, 128 / bps)
             if window is not None:
                 return encoder.encode(window, key=self.key_for(v.vid)), events
@@ -780,88 +625,18 @@ class GcsCore:
     def state_payload(self, v: Vessel) -> dict:
         """The ``oceano.state/1`` payload of a vessel's latest fused state."""
         assert v.fused is not None
-        return self._state_payloads([v], [v.fused])[0]
+        return self.payloads.states([v], [v.fused])[0]
 
     def _state_payloads(self, vessels: list[Vessel], states: list[FusedState]) -> list[dict]:
-        """One ``oceano.state/1`` payload per state (of ``vessels[i]``), rounded for display.
-
-        The numbers of all states are rounded and converted together (a flush publishes
-        thousands a second; per value, ``round`` was a third of a payload's cost).
-        """
-        rows = display_rows(np.array(states, dtype=float), self._geo).tolist()
-        fleet = self.config.fleet
-        out = []
-        for v, s, (t, x, y, vx, vy, speed, sx, sy, spos, hdg, yaw, shdg, la, lo) in zip(vessels, states, rows):
-            payload = {
-                "schema": SCHEMA_STATE, "fleet": fleet, "vessel": v.vid, "network": v.network,
-                "sysid": v.sysid, "kind": v.kind, "t_s": t, "x_m": x, "y_m": y, "lat_deg": la, "lon_deg": lo,
-                "vx_mps": vx, "vy_mps": vy, "speed_mps": speed, "heading_rad": hdg, "yaw_rate_radps": yaw,
-                "sigma_x_m": sx, "sigma_y_m": sy, "sigma_pos_m": spos, "sigma_heading_rad": shdg,
-                "masked": s.masked, "mode": mode_name(v.mode),
-                "armed": v.armed,
-            }
-            if v.path is not None:
-                path = v.path
-                payload["mission"] = {"path_id": path.path_id, "current_index": path.current_index,
-                                      "total": path.total, "held_end": path.held_end,
-                                      "progress": round(path.current_index / max(1, path.total - 1), 4),
-                                      "finished": path.finished}
-            out.append(payload)
-        return out
+        return self.payloads.states(vessels, states)
 
     def link_payload(self, v: Vessel, now_s: float) -> dict:
-        rec = self.registry.vessels[v.vid]
-        plan = self.plans.get(v.network)
-        slot = plan.slot_of(v.sysid) if plan else None
-        counts = self.fusion.counts(v.vid)
-        out = {
-            "schema": SCHEMA_LINK, "fleet": self.config.fleet, "vessel": v.vid, "network": v.network,
-            "sysid": v.sysid, "kind": v.kind,
-            "frames": rec.frames, "frames_missing": rec.seq_lost, "loss": round(rec.loss, 4),
-            "last_seen_s": round(now_s - rec.last_seen_s, 3), "lost": rec.lost, "duplicate_id": rec.duplicate,
-            "samples": v.samples, "decode_errors": v.bad_decode,
-            "masked": {k: counts[k] for k in ("lost", "invalid", "nonfinite", "no_heading", "gate") if k in counts},
-            "late_samples": counts.get("late", 0),
-            "slot": None if slot is None else {"start_s": slot.start_s, "len_s": slot.len_s,
-                                               "cycle_s": plan.cycle_s,
-                                               "airtime_share": round(slot.len_s / plan.cycle_s, 4)},
-            "plan_acked": v.plan_id_acked == (plan.plan_id if plan else -2),
-        }
-        if v.path is not None:
-            out["uplink"] = {"windows_sent": v.path.windows_sent, "windows_acked": v.path.windows_acked,
-                             "retries": v.path.retries_total, "failures": v.path.failures,
-                             "last_ack_delay_s": v.path.last_ack_delay_s}
-        return out
+        return self.payloads.link(v, self.registry.vessels[v.vid], self.channel(v.network).plan,
+                                  self.fusion.counts(v.vid), now_s)
 
     def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
-        """WGS-84 (degrees, to 1e-8) of a local ENU point, as state payloads place it."""
-        state = np.zeros((1, 14))
-        state[0, 2:4] = x_m, y_m  # FusedState's x_m, y_m
-        lat, lon = display_rows(state, self._geo)[0, -2:].tolist()
-        return lat, lon
-
-    @functools.cached_property
-    def _geo(self) -> np.ndarray:
-        """Constants of the linearised geodetic position of states (:func:`gcs._display.display_rows`).
-
-        The degrees per metre come from the same pymap3d conversion the paths use, so states
-        and paths agree; with the two second-order terms (the tangent plane's east axis leaving
-        the parallel by x² tan φ / 2R, a degree of longitude shrinking with the cosine of the
-        point's latitude) the error is under 1 mm at 1 km from the origin and about 1 cm at
-        4 km (a full conversion costs 0.1 ms).
-        """
-        lat0 = math.radians(self.config.origin.lat_deg)
-        return np.array([self.config.origin.lat_deg, self.config.origin.lon_deg, self._deg_per_m[1],
-                         self._deg_per_m[0], math.tan(lat0) / (2 * 6_371_000.0), math.cos(lat0)])
-
-    @functools.cached_property
-    def _deg_per_m(self) -> tuple[float, float]:
-        from planner import to_geodetic
-
-        lat_n, _ = to_geodetic(0.0, 1.0, self.config.origin)
-        _, lon_e = to_geodetic(1.0, 0.0, self.config.origin)
-        o = self.config.origin
-        return float(lon_e) - o.lon_deg, float(lat_n) - o.lat_deg
+        """WGS-84 (degrees) of a local ENU point, as state payloads place it."""
+        return self.payloads.geodetic(x_m, y_m)
 
     # ------------------------------------------------------------------ missions
     def assign_path(self, vid: int, waypoints_xy_m: np.ndarray, *, closed: bool = False,
@@ -870,57 +645,14 @@ class GcsCore:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
         v = self._vessel(vid)
         spacing = spacing_m or self.config.spacing_m
-        wps = self._join(v, np.asarray(waypoints_xy_m, float))
-        self._check_extent(vid, wps, spacing, closed)
+        wps = paths.join(v, np.asarray(waypoints_xy_m, float), self.config.join_distance_m)
+        paths.check_extent(vid, wps, spacing, closed, self.config)
         try:
             path = plan_path(wps, limits or self.config.limits, spacing_m=spacing, closed=closed)
         except PlannerError as exc:
             raise CommandError(f"vessel {vid}: mission cannot be flown: {exc}", "assign", "waypoints") from exc
-        self._check_path(vid, path, geofence)
+        paths.check_path(vid, path, self.config, geofence)
         return self._install(v, path)
-
-    def _check_extent(self, vid: int, wps: np.ndarray, spacing_m: float, closed: bool) -> None:
-        """Refuse, before planning, waypoints the wire cannot code and paths over the limits.
-
-        The planner's work grows with the path's length over its spacing: a 2 000 km leg asked
-        for a million sub-waypoints. The straight legs' length bounds the path's (a turn is
-        never longer than the corner it cuts by more than a few metres).
-        """
-        if wps.ndim != 2 or wps.shape[1] != 2 or not np.all(np.isfinite(wps)):
-            raise CommandError(f"vessel {vid}: waypoints: expected finite [[x_m, y_m], ...]", "assign", "waypoints")
-        far = np.abs(wps).max(initial=0.0)
-        if far > MAX_OFFSET_M:
-            i = int(np.argmax(np.abs(wps).max(axis=1)))
-            raise CommandError(f"vessel {vid}: waypoint {i} at ({wps[i, 0]:.0f}, {wps[i, 1]:.0f}) m: the dialect codes "
-                               f"positions within {MAX_OFFSET_M:g} m of the origin", "assign", "waypoints")
-        legs = np.vstack((wps, wps[:1])) if closed else wps
-        length = float(np.hypot(*np.diff(legs, axis=0).T).sum()) if len(legs) > 1 else 0.0
-        c = self.config
-        if length > c.max_path_m:
-            raise CommandError(f"vessel {vid}: path of {length / 1000:.1f} km: at most {c.max_path_m / 1000:g} km "
-                               "(limits.max_path_m)", "assign", "waypoints")
-        if length / spacing_m > c.max_points:
-            raise CommandError(f"vessel {vid}: {length:.0f} m at {spacing_m:g} m spacing is {length / spacing_m:.0f} "
-                               f"sub-waypoints: at most {c.max_points} (limits.max_points)", "assign", "waypoints")
-
-    def _check_path(self, vid: int, path, geofence=None) -> None:
-        """The planned path: inside the dialect's range, under the point limit, inside the fences."""
-        if len(path.x_m) > self.config.max_points:
-            raise CommandError(f"vessel {vid}: {len(path.x_m)} sub-waypoints: at most {self.config.max_points} "
-                               "(limits.max_points)", "assign", "waypoints")
-        far = float(max(np.abs(path.x_m).max(initial=0.0), np.abs(path.y_m).max(initial=0.0)))
-        if far > MAX_POSITION_M:
-            raise CommandError(f"vessel {vid}: the planned path reaches {far:.0f} m from the origin: the dialect codes "
-                               f"at most {MAX_POSITION_M:g} m", "assign", "waypoints")
-        from planner import check_geofence
-
-        for fence in (geofence, self.config.geofence):
-            if fence is None:
-                continue
-            try:
-                check_geofence(path, fence)
-            except PlannerError as exc:
-                raise CommandError(f"vessel {vid}: {exc}", "assign", "waypoints") from exc
 
     def assign_mission_file(self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
                             ) -> list[Action]:
@@ -934,65 +666,26 @@ class GcsCore:
 
         lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
         x, y = to_local(lat, lon, self.config.origin)
-        wps = self._join(v, np.column_stack((x, y)) + np.asarray(offset_m, float))
-        self._check_extent(vid, wps, self.config.spacing_m, mission.closed)
+        wps = paths.join(v, np.column_stack((x, y)) + np.asarray(offset_m, float), self.config.join_distance_m)
+        paths.check_extent(vid, wps, self.config.spacing_m, mission.closed, self.config)
         try:
             path = plan_path(wps, mission.limits, spacing_m=self.config.spacing_m, closed=mission.closed)
         except PlannerError as exc:
             raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}", "assign",
                                "mission") from exc
         fence = None
-        if mission.geofence is not None and offset_m == (0.0, 0.0) and self._same_frame(mission.origin):
+        if mission.geofence is not None and offset_m == (0.0, 0.0) and paths.same_frame(mission.origin,
+                                                                                        self.config.origin):
             fence = mission.geofence  # the mission's own water, when it is in the fleet's frame
-        self._check_path(vid, path, fence)
+        paths.check_path(vid, path, self.config, fence)
         return self._install(v, path)
 
-    def _same_frame(self, origin: GeoOrigin) -> bool:
-        ref = self.config.origin
-        return abs(origin.lat_deg - ref.lat_deg) < 1e-9 and abs(origin.lon_deg - ref.lon_deg) < 1e-9
-
-    def _join(self, v: Vessel, waypoints: np.ndarray) -> np.ndarray:
-        """Start the plan from where the vessel is, when it is away from the first waypoint.
-
-        A path that began elsewhere would make the boat cut in part-way along it; a transit leg
-        from its fused position keeps the whole mission flown as planned.
-        """
-        if v.fused is None or waypoints.ndim != 2 or len(waypoints) < 1:
-            return waypoints
-        here = np.array([float(v.fused.x_m), float(v.fused.y_m)])
-        if np.hypot(*(waypoints[0] - here)) <= self.config.join_distance_m:
-            return waypoints
-        return np.vstack((here, waypoints))
-
-    def _standard_mission(self, sysid: int, pid: int, points: np.ndarray):
-        from .standard import StandardMission
-
-        c = self.config
-        return StandardMission(sysid, pid, points, c.origin, window_items=c.standard_window_items,
-                               refill_items=c.standard_refill_items, every=c.standard_every)
-
     def _install(self, v: Vessel, path) -> list[Action]:
-        points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
-        # The planner's last step is whatever is left of the path (possibly millimetres); on the
-        # wire's 1 cm grid two such points coincide and a boat refuses the window. Merge it.
-        if len(points) >= 3 and np.hypot(*(points[-1, :2] - points[-2, :2])) < 0.5 * path.spacing_m:
-            points = np.delete(points, -2, axis=0)
+        points = paths.wire_points(path)
         pid = self._new_path_id(v)
-        if v.kind != "oceano":
-            v.path = self._standard_mission(v.sysid, pid, points)
-        else:
-            v.path = PathUplink(v.sysid, pid, points, window_points=self.config.window_points,
-                                lookahead_points=self.config.lookahead_points, timing=self.config.timing)
+        v.path = mission_type(v.kind).plan(v.sysid, pid, points, self.config.missions)
         self.dirty.add(v.vid)
-        lat, lon = self._geodetic_arrays(path.x_m, path.y_m)
-        v.path_payload = {
-            "schema": SCHEMA_PATH, "fleet": self.config.fleet, "vessel": v.vid, "network": v.network,
-            "sysid": v.sysid, "path_id": pid,
-            "spacing_m": path.spacing_m, "length_m": round(float(path.length_m), 2), "points": len(points),
-            "x_m": np.round(path.x_m, 2).tolist(), "y_m": np.round(path.y_m, 2).tolist(),
-            "lat_deg": np.round(lat, 7).tolist(), "lon_deg": np.round(lon, 7).tolist(),
-            "speed_mps": np.round(path.speed_mps, 2).tolist(), "notes": list(path.notes),
-        }
+        v.path_payload = self.payloads.path(v, path, pid, len(points))
         return [Publish("path", v.vid, v.path_payload),
                 Notice("info", f"{v.name}: path {pid}, {len(points)} sub-waypoints, "
                                f"{path.length_m:.0f} m", v.vid)]
@@ -1009,12 +702,6 @@ class GcsCore:
         """Path ids below ``floor`` may be held by a boat (a previous run's): never hand them out."""
         self._next_path_id = max(self._next_path_id, int(floor))
 
-    def _geodetic_arrays(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from planner import to_geodetic
-
-        lat, lon = to_geodetic(np.asarray(x), np.asarray(y), self.config.origin)
-        return np.asarray(lat), np.asarray(lon)
-
     def _vessel(self, vid: object) -> Vessel:
         if not isinstance(vid, int) or isinstance(vid, bool):
             raise CommandError(f"vessel={vid!r}: expected a vessel id (an integer: the system id on network 0)")
@@ -1027,7 +714,7 @@ class GcsCore:
     def start(self, vid: int) -> list[Action]:
         """Arm and switch to AUTO (queued; for a standard vessel, :class:`Drive` actions)."""
         v = self._vessel(vid)
-        if v.kind != "oceano":
+        if not v.oceano:
             return [Drive(vid, "arm"), Drive(vid, "mode", MODE_AUTO)]
         assert v.commands is not None
         v.commands.submit(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -1036,7 +723,7 @@ class GcsCore:
 
     def set_mode(self, vid: int, mode: int) -> list[Action]:
         v = self._vessel(vid)
-        if v.kind != "oceano":
+        if not v.oceano:
             return [Drive(vid, "mode", mode)]
         assert v.commands is not None
         v.commands.submit(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
@@ -1046,7 +733,7 @@ class GcsCore:
     def command(self, request: dict, now_s: float) -> tuple[dict, list[Action]]:
         """Run an operator command (``{"verb": ..., ...}``); raises :class:`CommandError`.
 
-        The request is validated first (:func:`gcs.commands.validate`), and every verb plans
+        The request is validated first (:func:`gcs.core.commands.validate`), and every verb plans
         what it changes before it changes anything: a refused command leaves the configuration,
         the plans and the missions as they were.
         """
@@ -1138,70 +825,21 @@ class GcsCore:
         return networks
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict:
-        rec = self.registry.vessels.get(v.vid)
-        out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind,
-               "mode": mode_name(v.mode),
-               "armed": v.armed, "lost": rec.lost if rec else True, "samples": v.samples,
-               "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2)}
-        if v.path is not None:
-            out["path"] = {"path_id": v.path.path_id, "current_index": v.path.current_index, "total": v.path.total,
-                           "held_end": v.path.held_end, "finished": v.path.finished,
-                           "lowest_index_sent": getattr(v.path, "lowest_index_sent", None)}
-            out["uplink"] = {"windows_sent": v.path.windows_sent, "windows_acked": v.path.windows_acked,
-                             "retries": v.path.retries_total, "failures": v.path.failures,
-                             "last_ack_delay_s": v.path.last_ack_delay_s}
-            if v.kind != "oceano":
-                out["uplink"]["mission_items_sent"] = v.path.items_sent
-                out["uplink"]["waypoints"] = v.path.waypoints
-                out["uplink"]["acks_inferred"] = v.path.acks_inferred
-        return out
+        """One vessel's entry in :meth:`status`."""
+        return self.payloads.status(v, self.registry.vessels.get(v.vid), now_s)
 
     # -------------------------------------------------------------- durability
     def snapshot(self, vids: Iterable[int]) -> list:
         """Durable records of these vessels (see :mod:`gcs.store`)."""
-        from .store import PathRecord, VesselRecord
-
-        out = []
-        for vid in vids:
-            v = self.vessels.get(vid)
-            if v is None:
-                continue
-            path = None
-            if v.path is not None and v.path_payload is not None:
-                path = PathRecord(v.path.path_id, v.path.points, v.path.held_first, v.path.held_end,
-                                  v.path.current_index, v.path_payload)
-            out.append(VesselRecord(vid, v.kind, v.next_path_id,
-                                    self.state_payload(v) if v.fused is not None else None, path))
-        return out
+        return durability.snapshot([self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload)
 
     def restore(self, records: Iterable) -> list[Action]:
         """Take back what a previous run stored: missions resume where the vessels had got to."""
         actions: list[Action] = []
         for r in records:
             v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
-            sysid = v.sysid
-            v.next_path_id = r.next_path_id
             self.path_id_floor(r.next_path_id)
-            if v.commands is None:
-                v.commands = CommandUplink(sysid, timing=self.config.timing)
-            if r.path is not None and v.kind != "oceano":
-                v.path = self._standard_mission(sysid, r.path.path_id, r.path.points)
-                v.path.current_k = int(np.searchsorted(v.path.keep, r.path.current_index))
-                v.path_payload = r.path.payload
-                actions.append(Publish("path", r.vid, r.path.payload))
-            elif r.path is not None:
-                v.path = PathUplink(sysid, r.path.path_id, r.path.points, window_points=self.config.window_points,
-                                    lookahead_points=self.config.lookahead_points, timing=self.config.timing,
-                                    start_index=r.path.held_first, held_end=r.path.held_end)
-                v.path.current_index = r.path.current_index
-                v.path.windows_acked = 1 if r.path.held_end > r.path.held_first else 0
-                v.path_payload = r.path.payload
-                actions.append(Publish("path", r.vid, r.path.payload))
-            if r.estimate is not None:
-                actions.append(Publish("state", r.vid, r.estimate | {"restored": True}))
-            actions.append(Notice("info", f"{v.name}: restored"
-                                          + (f" path {r.path.path_id} at {r.path.current_index}/{len(r.path.points)}, "
-                                             f"{r.path.held_end} held" if r.path else ""), r.vid))
+            actions += durability.restore(v, r, self.config)
         return actions
 
     def latest(self) -> Iterable[Publish]:
@@ -1211,3 +849,35 @@ class GcsCore:
                 yield Publish("state", v.vid, self.state_payload(v))
             if v.path_payload is not None:
                 yield Publish("path", v.vid, v.path_payload)
+
+    # ---------------------------------------------------------- for the service
+    def stock_mission(self, vid: int) -> MissionUplink | None:
+        """The mission of stock vessel ``vid`` (its MAVSDK shell flies it), or None."""
+        v = self.vessels.get(vid)
+        return v.path if v is not None and not v.oceano else None
+
+    def has_mission(self, vid: int) -> bool:
+        v = self.vessels.get(vid)
+        return v is not None and v.path is not None
+
+    def is_lost(self, vid: int) -> bool:
+        """Whether vessel ``vid`` is silent (or not in the registry)."""
+        rec = self.registry.vessels.get(vid)
+        return rec.lost if rec else True
+
+    def mark_dirty(self, vids: Iterable[int]) -> None:
+        """These vessels' durable state changed (their progress moved outside the core)."""
+        self.dirty.update(vids)
+
+    def mark_estimates_dirty(self) -> None:
+        """Every vessel with an estimate is to be stored again (the service does so about once a second)."""
+        self.dirty.update(s for s, v in self.vessels.items() if v.fused is not None)
+
+    def take_dirty(self) -> set[int]:
+        """The vessels whose durable state changed since the last call (give them back with
+        :meth:`mark_dirty` if storing them failed)."""
+        dirty, self.dirty = self.dirty, set()
+        return dirty
+
+
+__all__ = ["Action", "Alive", "CoreConfig", "Drive", "Forget", "GcsCore", "Notice", "Publish", "Send", "Vessel"]

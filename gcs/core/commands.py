@@ -20,9 +20,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import GcsError
-from .vessel_id import MAX_NETWORK, STRIDE, VesselIdError
-from .vessel_id import check as check_vessel
+from ..errors import GcsError
+from ..vessel_id import MAX_NETWORK, STRIDE, VesselIdError
+from ..vessel_id import check as check_vessel
 
 #: Positions an operator may name (m from the origin, each axis): inside the dialect's
 #: ±20 971.51 m with room for the turns a planner adds around a waypoint.

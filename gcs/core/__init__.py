@@ -1,0 +1,21 @@
+"""The GCS protocol core (sans-IO): link bytes in, fused states, uplink frames and payloads out.
+
+:class:`GcsCore` (:mod:`gcs.core.core`) composes the parts: a :class:`~gcs.core.channel.Channel`
+per network, the payload builders (:mod:`gcs.core.payloads`), the path checks
+(:mod:`gcs.core.paths`), the durable records (:mod:`gcs.core.durability`), the operator verb
+table (:mod:`gcs.core.commands`) and, per vessel with a path, a
+:class:`~gcs.core.mission.MissionUplink`. This face exports what the service, the replay, the
+simulator harness and the tests use.
+"""
+
+from .channel import REPLAN_MIN_INTERVAL_S, Channel
+from .commands import CommandError
+from .core import LOST_CYCLES, MIN_FRAME_BYTES, GcsCore
+from .mission import MissionSettings, MissionUplink, mission_type
+from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
+from .payloads import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE, Payloads
+from .paths import MAX_POSITION_M
+
+__all__ = ["Action", "Alive", "Channel", "CommandError", "CoreConfig", "Drive", "Forget", "GcsCore", "LOST_CYCLES",
+           "MAX_POSITION_M", "MIN_FRAME_BYTES", "MissionSettings", "MissionUplink", "Notice", "Payloads", "Publish",
+           "REPLAN_MIN_INTERVAL_S", "SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_STATE", "Send", "Vessel", "mission_type"]

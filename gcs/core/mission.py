@@ -1,0 +1,92 @@
+"""The mission uplink: the one face the core sees of a path being put on a vessel.
+
+An oceano boat holds its path as OCEANO_PATH_WINDOWs (:class:`gcs.uplink.PathUplink`, driven by
+the core's uplink slot); a stock boat flies it as windowed standard missions
+(:class:`gcs.standard.StandardMission`, driven by the MAVSDK shell). The core plans, publishes,
+reports and persists both through :class:`MissionUplink` alone: progress (``current_index``,
+``held_end``, ``total``, ``finished``, ``path_id``), the counters of status and link payloads, and
+a durable record (``to_record`` / ``from_record``). Which one a vessel gets is decided once, by
+its kind, in :func:`mission_type`; nothing else asks which one it has, and nothing outside the
+two classes writes their internals.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+
+from planner import GeoOrigin
+
+from ..standard.mission import StandardMission
+from ..uplink import PathUplink, UplinkTiming
+
+if TYPE_CHECKING:
+    from typing import Self
+
+    from ..store import PathRecord
+
+#: The counters every mission uplink keeps, as status and link payloads name them.
+UPLINK_COUNTERS = ("windows_sent", "windows_acked", "retries", "failures", "last_ack_delay_s")
+
+
+@dataclass(frozen=True)
+class MissionSettings:
+    """What a mission uplink is built with (taken from :class:`gcs.core.CoreConfig`)."""
+
+    origin: GeoOrigin
+    timing: UplinkTiming = UplinkTiming()
+    window_points: int = 20  # oceano: sub-waypoints per OCEANO_PATH_WINDOW
+    lookahead_points: int = 30  # oceano: send the next window when fewer are held ahead
+    standard_window_items: int = 8  # stock: waypoints per mission upload
+    standard_refill_items: int = 2  # stock: upload the next window at this many left
+    standard_every: int = 10  # stock: a mission item every N sub-waypoints on a straight
+
+
+@runtime_checkable
+class MissionUplink(Protocol):
+    """A planned path on its way to one vessel, and how far the vessel has got along it."""
+
+    sysid: int
+    path_id: int
+    points: np.ndarray  # (M, 3): x m, y m (local ENU), speed m/s
+    held_first: int  # the first point of what the vessel holds (where a restored path resumed)
+    lowest_index_sent: int | None  # in this process; None where not tracked
+
+    @property
+    def total(self) -> int: ...
+
+    @property
+    def current_index(self) -> int: ...
+
+    @property
+    def held_end(self) -> int: ...
+
+    @property
+    def finished(self) -> bool: ...
+
+    def counters(self) -> dict:
+        """The :data:`UPLINK_COUNTERS` (status and link payloads)."""
+
+    def details(self) -> dict:
+        """Counters of this kind of uplink only (status)."""
+
+    def to_record(self, payload: dict) -> PathRecord:
+        """The durable record of this path and its progress (``payload``: its ``oceano.path/1``)."""
+
+    @classmethod
+    def plan(cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings) -> Self:
+        """A new path, from its first point."""
+
+    @classmethod
+    def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> Self:
+        """A stored path, resumed where the vessel had got to."""
+
+
+def mission_type(kind: str) -> type[MissionUplink]:
+    """The mission uplink of a vessel of ``kind``: oceano windows, or standard missions for a stock boat."""
+    return PathUplink if kind == "oceano" else StandardMission
+
+
+__all__ = ["MissionSettings", "MissionUplink", "UPLINK_COUNTERS", "mission_type"]

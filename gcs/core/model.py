@@ -1,0 +1,163 @@
+"""The GCS core's vocabulary: its configuration, what it knows of a vessel, the actions it returns.
+
+Plain data only. :class:`CoreConfig` tunes the core (every time in seconds, every distance in
+metres); :class:`Vessel` is one vessel as the core knows it, keyed by its vessel id
+(:mod:`gcs.vessel_id`), with its mission uplink (:class:`gcs.core.mission.MissionUplink`);
+the frozen actions (:data:`Action`) are what :class:`gcs.core.GcsCore` hands the service to
+carry out: frames to send, payloads to publish, liveliness changes, operations for a stock
+boat's MAVSDK shell, vessels to forget, notices.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from planner import GeoOrigin, VehicleLimits
+
+from ..fusion import FusedState
+from ..uplink import CommandUplink, UplinkTiming
+from ..vessel_id import STRIDE, describe
+from .mission import MissionSettings, MissionUplink
+
+
+@dataclass(frozen=True)
+class Send:
+    link: str
+    addr: object
+    data: bytes
+
+
+@dataclass(frozen=True)
+class Publish:
+    what: str  # "state" | "path" | "link"
+    vid: int  # vessel id (gcs.vessel_id)
+    payload: dict
+
+
+@dataclass(frozen=True)
+class Alive:
+    vid: int
+    alive: bool
+
+
+@dataclass(frozen=True)
+class Drive:
+    """An operation for a standard vessel's MAVSDK shell: ``arm``, or ``mode`` (arg: Rover custom mode)."""
+
+    vid: int
+    op: str
+    arg: int = 0
+
+
+@dataclass(frozen=True)
+class Forget:
+    """A vessel silent for the retention time: drop its bus keys and stored rows."""
+
+    vid: int
+
+
+@dataclass(frozen=True)
+class Notice:
+    level: str  # "info" | "warning" | "error"
+    text: str
+    vid: int | None = None
+
+
+Action = Send | Publish | Alive | Notice | Drive | Forget
+
+
+@dataclass(frozen=True)
+class CoreConfig:
+    """Tuning of the core; every time is seconds, every distance metres."""
+
+    fleet: str = "default"
+    origin: GeoOrigin = GeoOrigin(57.0525, 9.9270, 0.0)
+    lost_after_s: float = 3.0
+    baud: int = 9600
+    rate_hz: float = 5.0
+    cycle_s: float = 1.0
+    uplink_reserve: float = 0.15
+    spacing_m: float = 2.0
+    window_points: int = 20
+    lookahead_points: int = 30
+    limits: VehicleLimits = VehicleLimits()
+    timing: UplinkTiming = UplinkTiming()
+    link_stats_period_s: float = 1.0
+    release_slot_after_s: float = 30.0
+    join_distance_m: float = 5.0
+    #: Stream traffic reserved per standard vessel (B/s); None: priced by
+    #: :func:`dialect.budget.standard_boat` at the rates the GCS sets (``standard_rates_hz``).
+    standard_bytes_per_s: float | None = None
+    standard_rates_hz: tuple[tuple[str, float], ...] = ()  # () = dialect.budget.REDUCED_STREAM_HZ
+    standard_window_items: int = 8
+    standard_refill_items: int = 2
+    standard_every: int = 10  # a mission item every N sub-waypoints on a straight
+    #: Admission: the fleet's vessel ids (empty: anyone who passes the signature check).
+    roster: frozenset[int] = frozenset()
+    retention_s: float = 600.0  # a vessel silent this long is forgotten (plan, bus, state DB)
+    max_lead_s: float = 10.0  # how far a signed telemetry timestamp may lead the wall clock
+    max_path_m: float = 50_000.0  # an operator's path, at most (m)
+    max_points: int = 50_000  # sub-waypoints of one path, at most
+    geofence: object = None  # shapely (Multi)Polygon in the local frame: paths must stay inside
+
+    @property
+    def missions(self) -> MissionSettings:
+        """What a mission uplink is built with."""
+        return MissionSettings(self.origin, self.timing, self.window_points, self.lookahead_points,
+                               self.standard_window_items, self.standard_refill_items, self.standard_every)
+
+
+@dataclass
+class Acked:
+    """An uplink message retried until an OCEANO_ACK names its id and reference."""
+
+    message: object
+    msgid: int
+    ref: int
+    sent_at: float = -math.inf
+    retries: int = 0
+    done: bool = False
+
+
+@dataclass
+class Vessel:
+    """One vessel as the core knows it, keyed by its vessel id (:mod:`gcs.vessel_id`)."""
+
+    vid: int
+    kind: str = "oceano"
+    mode: int | None = None
+    armed: bool = False
+    system_status: int = 0
+    mav_type: int = 0
+    fused: FusedState | None = None
+    samples: int = 0
+    setup: list[Acked] = field(default_factory=list)
+    commands: CommandUplink | None = None
+    path: MissionUplink | None = None
+    path_payload: dict | None = None
+    next_path_id: int = 1
+    plan_id_acked: int = -1
+    reached: int = -1
+    bad_decode: int = 0
+    last_boot_ms: int = -1
+    signs: bool = False  # it signs its telemetry: its slot must hold the 13 signature bytes
+    authenticated: bool = False  # a frame of it passed the signature check: unsigned ones are refused
+
+    @property
+    def sysid(self) -> int:
+        """MAVLink system id on the vessel's network (the target of its uplink frames)."""
+        return self.vid % STRIDE
+
+    @property
+    def network(self) -> int:
+        return self.vid // STRIDE
+
+    @property
+    def name(self) -> str:
+        return describe(self.vid)
+
+    @property
+    def oceano(self) -> bool:
+        """It speaks the oceano dialect (a stock boat is driven through its MAVSDK shell instead)."""
+        return self.kind == "oceano"

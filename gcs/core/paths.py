@@ -1,0 +1,97 @@
+"""Checks and shaping of an operator's path before the core takes it (pure functions).
+
+Waypoints are refused before planning when the wire cannot code them or the path would be
+longer than the configured limits (the planner's work grows with the path's length over its
+spacing); the planned path is refused outside the dialect's range, over the point limit or
+outside a geofence. :func:`join` starts a plan from where the vessel is, and
+:func:`wire_points` turns a planned path into the sub-waypoints the uplinks carry. Every
+refusal is a :class:`~gcs.core.commands.CommandError` naming the vessel and the field.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planner import GeoOrigin
+from planner.errors import PlannerError
+
+from .commands import MAX_OFFSET_M, CommandError
+from .model import CoreConfig, Vessel
+
+#: The dialect codes positions within ±20 971.51 m of the origin: a planned point outside is refused.
+MAX_POSITION_M = 20_971.0
+
+
+def check_extent(vid: int, wps: np.ndarray, spacing_m: float, closed: bool, c: CoreConfig) -> None:
+    """Refuse, before planning, waypoints the wire cannot code and paths over the limits.
+
+    The planner's work grows with the path's length over its spacing: a 2 000 km leg asked
+    for a million sub-waypoints. The straight legs' length bounds the path's (a turn is
+    never longer than the corner it cuts by more than a few metres).
+    """
+    if wps.ndim != 2 or wps.shape[1] != 2 or not np.all(np.isfinite(wps)):
+        raise CommandError(f"vessel {vid}: waypoints: expected finite [[x_m, y_m], ...]", "assign", "waypoints")
+    far = np.abs(wps).max(initial=0.0)
+    if far > MAX_OFFSET_M:
+        i = int(np.argmax(np.abs(wps).max(axis=1)))
+        raise CommandError(f"vessel {vid}: waypoint {i} at ({wps[i, 0]:.0f}, {wps[i, 1]:.0f}) m: the dialect codes "
+                           f"positions within {MAX_OFFSET_M:g} m of the origin", "assign", "waypoints")
+    legs = np.vstack((wps, wps[:1])) if closed else wps
+    length = float(np.hypot(*np.diff(legs, axis=0).T).sum()) if len(legs) > 1 else 0.0
+    if length > c.max_path_m:
+        raise CommandError(f"vessel {vid}: path of {length / 1000:.1f} km: at most {c.max_path_m / 1000:g} km "
+                           "(limits.max_path_m)", "assign", "waypoints")
+    if length / spacing_m > c.max_points:
+        raise CommandError(f"vessel {vid}: {length:.0f} m at {spacing_m:g} m spacing is {length / spacing_m:.0f} "
+                           f"sub-waypoints: at most {c.max_points} (limits.max_points)", "assign", "waypoints")
+
+
+def check_path(vid: int, path, c: CoreConfig, geofence=None) -> None:
+    """The planned path: inside the dialect's range, under the point limit, inside the fences."""
+    if len(path.x_m) > c.max_points:
+        raise CommandError(f"vessel {vid}: {len(path.x_m)} sub-waypoints: at most {c.max_points} "
+                           "(limits.max_points)", "assign", "waypoints")
+    far = float(max(np.abs(path.x_m).max(initial=0.0), np.abs(path.y_m).max(initial=0.0)))
+    if far > MAX_POSITION_M:
+        raise CommandError(f"vessel {vid}: the planned path reaches {far:.0f} m from the origin: the dialect codes "
+                           f"at most {MAX_POSITION_M:g} m", "assign", "waypoints")
+    from planner import check_geofence
+
+    for fence in (geofence, c.geofence):
+        if fence is None:
+            continue
+        try:
+            check_geofence(path, fence)
+        except PlannerError as exc:
+            raise CommandError(f"vessel {vid}: {exc}", "assign", "waypoints") from exc
+
+
+def same_frame(origin: GeoOrigin, ref: GeoOrigin) -> bool:
+    return abs(origin.lat_deg - ref.lat_deg) < 1e-9 and abs(origin.lon_deg - ref.lon_deg) < 1e-9
+
+
+def join(v: Vessel, waypoints: np.ndarray, join_distance_m: float) -> np.ndarray:
+    """Start the plan from where the vessel is, when it is away from the first waypoint.
+
+    A path that began elsewhere would make the boat cut in part-way along it; a transit leg
+    from its fused position keeps the whole mission flown as planned.
+    """
+    if v.fused is None or waypoints.ndim != 2 or len(waypoints) < 1:
+        return waypoints
+    here = np.array([float(v.fused.x_m), float(v.fused.y_m)])
+    if np.hypot(*(waypoints[0] - here)) <= join_distance_m:
+        return waypoints
+    return np.vstack((here, waypoints))
+
+
+def wire_points(path) -> np.ndarray:
+    """The (M, 3) sub-waypoints (x m, y m, speed m/s) an uplink carries of a planned path."""
+    points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
+    # The planner's last step is whatever is left of the path (possibly millimetres); on the
+    # wire's 1 cm grid two such points coincide and a boat refuses the window. Merge it.
+    if len(points) >= 3 and np.hypot(*(points[-1, :2] - points[-2, :2])) < 0.5 * path.spacing_m:
+        points = np.delete(points, -2, axis=0)
+    return points
+
+
+__all__ = ["MAX_POSITION_M", "check_extent", "check_path", "join", "same_frame", "wire_points"]
