@@ -1,0 +1,307 @@
+"""What the boat says about itself: the messages it builds and when it queues them.
+
+Builders of the HEARTBEAT (an ArduPilot Rover boat: ``MAV_TYPE_SURFACE_BOAT`` with Rover mode
+numbers), the standard streams and the messages clients request (GLOBAL_POSITION_INT, ATTITUDE,
+SYS_STATUS, MISSION_CURRENT, GPS_RAW_INT, VFR_HUD, AUTOPILOT_VERSION, HOME_POSITION,
+GPS_GLOBAL_ORIGIN), the oceano PATH_ACK progress report and the oceano sample batches.
+:class:`Telemetry` decides when each periodic message is due (heartbeat at 1 Hz, streams at
+their interval or the link plan's, the origin report until the GCS sets one, progress once per
+cycle under a link plan) and hands it to the :class:`~simulator.vehicle.transmitter.Transmitter`,
+keyed so that a newer value replaces a queued older one.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from dialect._generated import oceano as mav
+from dialect.angles import wrap_angle
+from dialect.messages import Origin, PathAck, Result, VesselSample, WINDOW_LAST, split_batches
+from dialect.modes import RoverMode
+from dialect.stream import Frame
+from simulator.sensors import SensorReading
+from simulator.vehicle.config import VehicleConfig
+from simulator.vehicle.state import (
+    MANUAL_MODES,
+    MISSION_PATH_ID,
+    RETURN_MODES,
+    Following,
+    ReportedFrame,
+    Whereabouts,
+)
+from simulator.vehicle.transmitter import LinkSchedule, Transmitter
+
+if TYPE_CHECKING:
+    from simulator.vehicle.helm import Helm
+
+#: Standard streams: message id → default interval (s) when the oceano telemetry runs beside.
+STANDARD_STREAMS = (
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    mav.MAVLINK_MSG_ID_ATTITUDE,
+    mav.MAVLINK_MSG_ID_SYS_STATUS,
+    mav.MAVLINK_MSG_ID_MISSION_CURRENT,
+    mav.MAVLINK_MSG_ID_GPS_RAW_INT,
+    mav.MAVLINK_MSG_ID_VFR_HUD,
+)
+#: Typical ArduPilot stream rates (SRx_ defaults as MAVProxy asks for them), for ``standard_only``.
+ARDUPILOT_INTERVALS_S = {
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.25,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 0.25,
+    mav.MAVLINK_MSG_ID_VFR_HUD: 0.25,
+    mav.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
+    mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+}
+#: Messages MAV_CMD_REQUEST_MESSAGE can ask for (besides the streams).
+REQUESTABLE = frozenset(STANDARD_STREAMS) | {
+    mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN}
+
+_SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_GPS
+            | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+            | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL)
+
+def heading_cdeg(heading_enu_rad: float) -> int:
+    """ENU yaw → compass heading in centidegrees, [0, 36000)."""
+    return int(round(math.degrees(math.pi / 2 - heading_enu_rad) * 100.0)) % 36000
+
+
+def heartbeat_message(mode: RoverMode, armed: bool, failsafe: bool) -> mav.MAVLink_heartbeat_message:
+    """HEARTBEAT of an ArduPilot Rover boat in ``mode``."""
+    base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if mode in MANUAL_MODES:
+        base |= mav.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    elif mode in (RoverMode.AUTO, RoverMode.GUIDED) + RETURN_MODES:
+        base |= mav.MAV_MODE_FLAG_GUIDED_ENABLED | mav.MAV_MODE_FLAG_AUTO_ENABLED
+    else:
+        base |= mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+    if armed:
+        base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
+    if failsafe:
+        status = mav.MAV_STATE_CRITICAL
+    else:
+        status = mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY
+    return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                         base, int(mode), status, 3)
+
+
+def mission_current_message(n_items: int, current: int, complete: bool, running: bool,
+                            mode: RoverMode) -> mav.MAVLink_mission_current_message:
+    """MISSION_CURRENT for a mission of ``n_items`` (item 0 is home); ``running``: it has been started."""
+    if n_items <= 1:
+        return mav.MAVLink_mission_current_message(0, 65535 if n_items == 0 else 0, mav.MISSION_STATE_NO_MISSION, 0)
+    if complete:
+        state = mav.MISSION_STATE_COMPLETE
+    elif running:
+        state = mav.MISSION_STATE_ACTIVE if mode == RoverMode.AUTO else mav.MISSION_STATE_PAUSED
+    else:
+        state = mav.MISSION_STATE_NOT_STARTED
+    in_auto = 1 if mode == RoverMode.AUTO else 2
+    return mav.MAVLink_mission_current_message(current, n_items - 1, state, in_auto)
+
+
+class Telemetry:
+    """Builds the boat's messages and queues the periodic ones when due.
+
+    Parameters
+    ----------
+    sysid : int
+    boot_s : float
+        Time the boat booted (``time_boot_ms`` counts from it).
+    config : VehicleConfig
+    frame : ReportedFrame
+    where : Whereabouts
+    schedule : LinkSchedule
+        Rates, batch length and progress cycle come from its plan when there is one.
+    tx : Transmitter
+    helm : Helm
+        Mode, arming, failsafe, the mission's state and what the follower holds.
+    """
+
+    def __init__(self, sysid: int, boot_s: float, config: VehicleConfig, frame: ReportedFrame,
+                 where: Whereabouts, schedule: LinkSchedule, tx: Transmitter, helm: Helm) -> None:
+        self.sysid = sysid
+        self.boot_s = boot_s
+        self.config = config
+        self.frame = frame
+        self.where = where
+        self.schedule = schedule
+        self.tx = tx
+        self.helm = helm
+        self._samples: list[VesselSample] = []
+        self._last_sample_s = -math.inf
+        self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
+        self._next_due: dict[object, float] = {}
+        self._last_progress_cycle: float | None = None
+
+    def time_boot_ms(self, t_s: float) -> int:
+        return max(0, int(round((t_s - self.boot_s) * 1000.0)))
+
+    # -- the oceano downlink -----------------------------------------------------------------
+    def sample(self, reading: SensorReading) -> None:
+        """Take one sensor reading into the next sample batch (at the plan's or the free rate)."""
+        plan = self.schedule.plan
+        rate = plan.sample_rate_hz if plan is not None else self.config.free_rate_hz
+        if reading.t_s - self._last_sample_s < 1.0 / rate - 1e-6:
+            return
+        self._last_sample_s = reading.t_s
+        vals = reading.as_array()
+        vals[0], vals[1] = self.frame.to_reported(vals[0], vals[1])
+        self._samples.append(VesselSample.from_readings(self.time_boot_ms(reading.t_s), vals, reading.valid))
+        batch_len = plan.batch_len if plan is not None else self.config.free_batch_len
+        if len(self._samples) >= batch_len:
+            for batch in split_batches(self._samples, batch_len):
+                self.tx.queue(batch.to_mavlink())
+            self._samples = []
+
+    def path_ack(self, result: Result, ev: Frame | None = None) -> PathAck:
+        """PATH_ACK for the oceano path held (all zero when none): to ``ev``'s sender, or the GCS."""
+        prog = self.helm.follower.progress
+        held = (self.helm.following is Following.PATH and prog.path_id is not None
+                and prog.path_id != MISSION_PATH_ID)
+        if held and prog.first_index >= 0:
+            first, end, cur = prog.first_index, prog.last_index + 1, max(prog.current_index, 0)
+        else:
+            first = end = cur = 0
+        flags = WINDOW_LAST if held and self.helm.path_last else 0
+        ts, tc = (ev.sysid, ev.compid) if ev is not None else (self.config.gcs_sysid, mav.MAV_COMP_ID_MISSIONPLANNER)
+        return PathAck(prog.path_id if held else 0, first, end, cur, result, flags, ts, tc)
+
+    # -- stream rates --------------------------------------------------------------------------
+    def stream_interval_s(self, msgid: int) -> float:
+        """Interval of a standard stream (s; 0 = off)."""
+        if msgid in self._intervals:
+            return self._intervals[msgid]
+        if self.config.standard_only:
+            return ARDUPILOT_INTERVALS_S.get(msgid, 0.0)
+        if self.schedule.plan is not None:
+            return self.schedule.plan.std_interval_s
+        if msgid == mav.MAVLINK_MSG_ID_VFR_HUD:
+            return 0.0
+        return self.config.std_interval_s
+
+    def set_interval(self, msgid: int, interval_us: float) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: < 0 off, 0 back to the default; returns the MAV_RESULT."""
+        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return mav.MAV_RESULT_DENIED  # the heartbeat keeps its 1 Hz
+        if msgid not in STANDARD_STREAMS:
+            return mav.MAV_RESULT_UNSUPPORTED
+        if interval_us < 0:
+            self._intervals[msgid] = 0.0
+        elif interval_us == 0:
+            self._intervals.pop(msgid, None)
+        else:
+            self._intervals[msgid] = interval_us * 1e-6
+            self._next_due.pop(msgid, None)
+        return mav.MAV_RESULT_ACCEPTED
+
+    def restart_streams(self) -> None:
+        """A new link plan: the streams and the progress report start over on its clock."""
+        self._last_progress_cycle = None
+        for msgid in STANDARD_STREAMS:
+            self._next_due.pop(msgid, None)
+
+    def _due(self, key: object, now_s: float, interval_s: float) -> bool:
+        if interval_s <= 0:
+            return False
+        due = self._next_due.get(key)
+        if due is None or now_s >= due - 1e-9:
+            # Keep the phase but never fall behind by more than one period.
+            nxt = (due if due is not None else now_s) + interval_s
+            self._next_due[key] = nxt if nxt > now_s else now_s + interval_s
+            return True
+        return False
+
+    def periodic(self, now_s: float) -> None:
+        """Queue what is due at ``now_s``."""
+        cfg = self.config
+        tx = self.tx
+        if self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
+            tx.queue(self.heartbeat(), key="heartbeat")
+        for msgid in STANDARD_STREAMS:
+            if self._due(msgid, now_s, self.stream_interval_s(msgid)):
+                tx.queue(self.message(msgid, now_s), key=msgid)
+        if cfg.standard_only:
+            return
+        origin = self.frame.origin
+        if not self.frame.from_gcs and self._due("origin", now_s, cfg.origin_interval_s):
+            tx.queue(Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink(), key="origin")
+        if self.helm.following is Following.PATH:
+            cycle_start = self.schedule.cycle_start(now_s)
+            if cycle_start is not None:
+                # Cycles are told apart by their start time: a beacon restarts the count.
+                cycle = round(cycle_start, 3)
+                if self._last_progress_cycle is None or cycle > self._last_progress_cycle + 1e-3:
+                    self._last_progress_cycle = cycle
+                    tx.queue(self.path_ack(Result.ACCEPTED).to_mavlink(), key="progress")
+            elif self._due("progress", now_s, cfg.progress_interval_s):
+                tx.queue(self.path_ack(Result.ACCEPTED).to_mavlink(), key="progress")
+
+    # -- standard messages -------------------------------------------------------------------
+    def heartbeat(self) -> mav.MAVLink_heartbeat_message:
+        helm = self.helm
+        return heartbeat_message(helm.mode, helm.armed, helm.follower.failsafe)
+
+    def message(self, msgid: int, now_s: float):
+        """The standard message ``msgid`` as of ``now_s`` (KeyError for one not built here)."""
+        s = self.where.state
+        frame = self.frame
+        alt_mm = int(round(frame.world_origin.alt_m * 1000))
+        if msgid == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            lat, lon = frame.latlon(s.x_m, s.y_m)
+            return mav.MAVLink_global_position_int_message(
+                self.time_boot_ms(now_s), int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm, 0,
+                int(round(s.vy_mps * 100)), int(round(s.vx_mps * 100)), 0, heading_cdeg(s.heading_rad))
+        if msgid == mav.MAVLINK_MSG_ID_ATTITUDE:
+            return mav.MAVLink_attitude_message(self.time_boot_ms(now_s), 0.0, 0.0,
+                                                float(wrap_angle(math.pi / 2 - s.heading_rad)),
+                                                0.0, 0.0, -s.yaw_rate_radps)
+        if msgid == mav.MAVLINK_MSG_ID_SYS_STATUS:
+            return mav.MAVLink_sys_status_message(_SENSORS, _SENSORS, _SENSORS, 100, 12600, 150, 95,
+                                                  0, 0, 0, 0, 0, 0)
+        if msgid == mav.MAVLINK_MSG_ID_MISSION_CURRENT:
+            return self.helm.mission_current_message()
+        if msgid == mav.MAVLINK_MSG_ID_GPS_RAW_INT:
+            # The receiver's own fix (world frame), as on a real autopilot; GLOBAL_POSITION_INT
+            # carries the navigation filter's estimate. Before the first fix: the estimate.
+            fix = self.where.gnss
+            lat, lon = frame.latlon(fix.x_m, fix.y_m) if fix is not None else frame.latlon(s.x_m, s.y_m)
+            cog = heading_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
+            t_fix = fix.t_s if fix is not None else now_s
+            return mav.MAVLink_gps_raw_int_message(
+                int(round((t_fix - self.boot_s) * 1e6)), mav.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
+                int(round(lon * 1e7)), alt_mm, 80, 120, int(round(s.ground_speed_mps * 100)), cog, 12)
+        if msgid == mav.MAVLINK_MSG_ID_VFR_HUD:
+            thr = int(min(100, max(0, round(50 * s.ground_speed_mps))))
+            return mav.MAVLink_vfr_hud_message(s.ground_speed_mps, s.ground_speed_mps,
+                                               heading_cdeg(s.heading_rad) // 100, thr, 0.0, 0.0)
+        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return self.heartbeat()
+        if msgid == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            caps = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                    | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                    | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+            # 4.5.0 official, as ArduPilot packs it: major, minor, patch, type (255 = official).
+            version = (4 << 24) | (5 << 16) | (0 << 8) | 255
+            return mav.MAVLink_autopilot_version_message(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                         0, 0, 0x0CEA0000 + self.sysid)
+        if msgid == mav.MAVLINK_MSG_ID_HOME_POSITION:
+            home = self.where.home
+            lat, lon = home if home is not None else (frame.origin.lat_deg, frame.origin.lon_deg)
+            hx, hy = frame.local([lat], [lon])
+            rx, ry = frame.to_reported(float(hx[0]), float(hy[0]))
+            return mav.MAVLink_home_position_message(
+                int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm,
+                ry, rx, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round((now_s - self.boot_s) * 1e6)))
+        if msgid == mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
+            origin = frame.origin
+            return mav.MAVLink_gps_global_origin_message(
+                int(round(origin.lat_deg * 1e7)), int(round(origin.lon_deg * 1e7)),
+                int(round(origin.alt_m * 1000)), int(round((now_s - self.boot_s) * 1e6)))
+        raise KeyError(msgid)
+
+
+__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heading_cdeg", "heartbeat_message",
+           "mission_current_message"]

@@ -1,0 +1,230 @@
+"""The boat's transmit side: what waits to be sent, and when it may go on the air.
+
+:class:`LinkSchedule` is the GCS's link plan (already on simulated time) and the phase its
+beacon (the GCS HEARTBEAT) sets: the boat's time-division slot in each cycle.
+:class:`Transmitter` holds two queues (acknowledgements, which are never dropped, and periodic
+telemetry, bounded and refreshed in place by key) and drains them on the boat's turn: frame
+``k`` starts when frame ``k − 1`` has left (its airtime at the radio's baud rate, at least
+``min_gap_s``), and under a link plan only if it ends inside the slot it starts in. Without a
+plan each burst waits a random time first (unscheduled ALOHA access). It packs and, with a
+key, signs the frames; it never touches a socket or a clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from dialect._generated import oceano as mav
+from dialect.messages import LinkPlan
+from dialect.signing import unix_to_ticks
+from simulator.vehicle.config import VehicleConfig
+
+BURST_GAP_S = 0.02  # a frame queued within this of the last one's end continues its burst
+
+
+class LinkSchedule:
+    """The link plan in force (None: send freely) and the time of the last beacon."""
+
+    def __init__(self) -> None:
+        self.plan: LinkPlan | None = None  # times in simulated seconds
+        self.beacon_s: float | None = None
+        self.beacons = 0
+
+    def beacon(self, now_s: float) -> None:
+        self.beacon_s = now_s
+        self.beacons += 1
+
+    def cycle_start(self, now_s: float) -> float | None:
+        """Start of the cycle that contains ``now_s`` (None without a plan or a beacon).
+
+        Without new beacons the last cycle's phase and period carry on.
+        """
+        plan = self.plan
+        if plan is None or self.beacon_s is None:
+            return None
+        k = math.floor((now_s - self.beacon_s) / plan.cycle_s + 1e-12)
+        return self.beacon_s + k * plan.cycle_s
+
+    def slot_window(self, now_s: float) -> tuple[float, float] | None:
+        """The transmit slot ``[start, end)`` that contains ``now_s``, or None.
+
+        None also without a link plan (the boat then sends freely) or before the first
+        beacon (it then holds everything back); check :attr:`plan` to tell them apart.
+        """
+        cycle = self.cycle_start(now_s)
+        if cycle is None:
+            return None
+        start = cycle + self.plan.slot_start_s
+        end = start + self.plan.slot_len_s
+        if start - 1e-9 <= now_s < end:
+            return start, end
+        return None
+
+    def next_slot_start(self, now_s: float) -> float | None:
+        """When the next slot opens (None without a plan or a beacon)."""
+        plan = self.plan
+        if plan is None or self.beacon_s is None:
+            return None
+        k = math.floor((now_s - self.beacon_s) / plan.cycle_s)
+        start = self.beacon_s + k * plan.cycle_s + plan.slot_start_s
+        return start if start > now_s else start + plan.cycle_s
+
+
+@dataclass
+class _Out:
+    msg: object
+    ack: bool
+    key: object = None
+    length: int = 0  # packed length, computed when first needed (0: not yet)
+
+
+class Transmitter:
+    """Queues and the boat's turn on the channel.
+
+    Parameters
+    ----------
+    sysid, compid : int
+        Who the frames are from.
+    config : VehicleConfig
+        Baud rate, bits per byte, ``min_gap_s``, ``free_jitter_s`` and ``queue_frames``.
+    schedule : LinkSchedule
+        The slots (shared with the uplink handlers, which set the plan).
+    seed : list of int
+        Seeds the random access delay, so that boats differ and runs repeat.
+    signing_key : bytes, optional
+        Sign every frame with this key.
+    signing_clock : callable, optional
+        UTC (Unix s) for the signature timestamps; without it pymavlink's own count goes on.
+    """
+
+    def __init__(self, sysid: int, compid: int, config: VehicleConfig, schedule: LinkSchedule, *,
+                 seed: list[int], signing_key: bytes | None = None,
+                 signing_clock: Callable[[], float] | None = None) -> None:
+        self.config = config
+        self.schedule = schedule
+        self._mav = mav.MAVLink(None, sysid, compid)
+        self._scratch = mav.MAVLink(None, sysid, compid)  # lengths without spending a sequence number
+        self._signing_clock = signing_clock if signing_key is not None else None
+        if signing_key is not None:
+            for m in (self._mav, self._scratch):  # the scratch packer too: lengths include the signature
+                m.signing.secret_key = signing_key
+                m.signing.sign_outgoing = True
+        self._acks: deque[_Out] = deque()
+        self._telem: deque[_Out] = deque()
+        self._busy_until = -math.inf
+        # Without a link plan the boats share the channel unscheduled (pure ALOHA): each frame
+        # waits a random time first, so boats stepped in lockstep do not collide every time.
+        self._aloha = np.random.default_rng(seed)
+        self._free_at: float | None = None
+        self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0}
+
+    def queue(self, msg, *, ack: bool = False, key: object = None) -> None:
+        """Queue ``msg``: as an acknowledgement (first out, never dropped) or as telemetry.
+
+        Telemetry with a ``key`` replaces a queued message of the same key.
+        """
+        out = _Out(msg, ack, key)
+        if ack:
+            self._acks.append(out)
+            return
+        if key is not None:
+            for old in self._telem:
+                if old.key == key:
+                    # A newer value of a periodic message takes the older one's place in the
+                    # queue, so that under load it is not pushed back behind every batch.
+                    old.msg, old.length = msg, 0
+                    return
+        if len(self._telem) >= self.config.queue_frames:
+            self._telem.popleft()
+            self.stats["telemetry_dropped"] += 1
+        self._telem.append(out)
+
+    def airtime_s(self, nbytes: int) -> float:
+        """Seconds the transmitter needs for ``nbytes``."""
+        return nbytes * self.config.bits_per_byte / self.config.baud
+
+    @property
+    def queued(self) -> tuple[int, int]:
+        """(acknowledgements, telemetry frames) waiting."""
+        return len(self._acks), len(self._telem)
+
+    def drain(self, now_s: float, horizon_s: float = 0.0) -> list[bytes]:
+        """The frames that start before ``now_s + horizon_s`` (see :meth:`VehicleCore.poll`)."""
+        schedule = self.schedule
+        frames: list[bytes] = []
+        while self._acks or self._telem:
+            start = max(now_s, self._busy_until)
+            if start > now_s + horizon_s + 1e-9:
+                break  # the transmitter is still busy with the previous frame
+            plan = schedule.plan
+            if plan is not None:
+                window = schedule.slot_window(start)
+                if window is None:
+                    nxt = schedule.next_slot_start(start)
+                    if nxt is None or nxt > now_s + horizon_s + 1e-9:
+                        break
+                    start = nxt
+                    window = (nxt, nxt + plan.slot_len_s)
+                slot_end = window[1]
+            else:
+                slot_end = math.inf
+                if self._free_at is None and start > self._busy_until + BURST_GAP_S:
+                    # The transmitter was idle: a new burst starts after a random wait; frames
+                    # already queued behind it follow back to back, as a radio sends its buffer.
+                    self._free_at = start + float(self._aloha.uniform(0.0, self.config.free_jitter_s))
+                elif self._free_at is None:
+                    self._free_at = start
+                if self._free_at > now_s + horizon_s + 1e-9:
+                    break
+                start = max(start, self._free_at)
+            q = self._acks if self._acks else self._telem
+            out = q[0]
+            if not out.length:
+                out.length = len(out.msg.pack(self._scratch))
+            air = self.airtime_s(out.length)
+            oversize = plan is not None and air > plan.slot_len_s + 1e-9
+            if oversize and not out.ack:
+                q.popleft()  # could never fit a slot: drop it rather than block the queue
+                self.stats["telemetry_dropped"] += 1
+                continue
+            if start + air > slot_end + 1e-9 and not (oversize and start <= window[0] + 1e-9):
+                # Not enough of this slot left: the frame waits for the next one. (An
+                # acknowledgement longer than a whole slot goes at a slot's start anyway.)
+                self._busy_until = slot_end
+                continue
+            q.popleft()
+            frames.append(self._pack(out.msg))
+            self._busy_until = start + max(self.airtime_s(len(frames[-1])), self.config.min_gap_s)
+            self._free_at = None
+        return frames
+
+    def _pack(self, msg) -> bytes:
+        if self._signing_clock is not None:
+            sig = self._mav.signing
+            sig.timestamp = max(sig.timestamp, unix_to_ticks(self._signing_clock()))
+        frame = bytes(msg.pack(self._mav))
+        self._mav.seq = (self._mav.seq + 1) % 256
+        self.stats["frames_out"] += 1
+        self.stats["bytes_out"] += len(frame)
+        return frame
+
+    def next_wakeup_s(self, now_s: float) -> float:
+        """Earliest time after which :meth:`drain` may return something new (a hint)."""
+        t = now_s + 0.05
+        if self._acks or self._telem:
+            t = min(t, max(self._busy_until, now_s))
+            if self.schedule.plan is None and self._free_at is not None:
+                t = max(t, self._free_at)
+            if self.schedule.plan is not None and self.schedule.slot_window(now_s) is None:
+                nxt = self.schedule.next_slot_start(now_s)
+                if nxt is not None:
+                    t = max(t, nxt)
+        return t
+
+
+__all__ = ["BURST_GAP_S", "LinkSchedule", "Transmitter"]
