@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
 from .errors import StoreError
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
@@ -33,7 +34,6 @@ from .linkplan import price_batches
 from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
 from .tlog import TlogWriter
 from .link.transports import Link, UdpLink, is_datagram, open_link
-from .uplink import UplinkTiming
 from .vessel_id import split, vessel_id
 
 log = logging.getLogger("oceano.gcs")
@@ -59,20 +59,13 @@ class CommandFailed(GcsError, RuntimeError):
 
 
 def core_config(cfg: GcsConfig) -> CoreConfig:
-    from planner import VehicleLimits
-
+    """The core's configuration of a GCS configuration, with its geofence file loaded."""
     geofence = None
     if cfg.geofence:
         from planner import load_geofence
 
-        geofence = load_geofence(cfg.geofence, cfg.origin)
-    a, lim = cfg.admission, cfg.limits
-    return CoreConfig(fleet=cfg.fleet, origin=cfg.origin, lost_after_s=cfg.lost_after_s, baud=cfg.baud,
-                      rate_hz=cfg.rate_hz, cycle_s=cfg.cycle_s, uplink_reserve=cfg.uplink_reserve,
-                      spacing_m=cfg.spacing_m, window_points=cfg.window_points, limits=VehicleLimits(),
-                      timing=UplinkTiming(), roster=frozenset(a.roster), retention_s=a.retention_s,
-                      max_lead_s=a.max_lead_s, max_path_m=lim.max_path_m, max_points=lim.max_points,
-                      geofence=geofence)
+        geofence = load_geofence(cfg.geofence, cfg.origin.geo)
+    return cfg.core(geofence)
 
 
 def load_vessel_keys(folder: str) -> dict[int, bytes]:
@@ -160,11 +153,11 @@ class GcsService:
             self.core.add_link(name, datagram=is_datagram(link), network=lc.network,
                                accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
-        if self.config.mavlink_out:
-            link = await open_link(self.config.mavlink_out, self._on_mav_out_data)
+        if self.config.mavlink_out_url:
+            link = await open_link(self.config.mavlink_out_url, self._on_mav_out_data)
             assert isinstance(link, UdpLink)
             self._mav_out_link = link
-            log.info("MAVLink out: %s", self.config.mavlink_out)
+            log.info("MAVLink out: %s", self.config.mavlink_out_url)
         if self.bus is not None:
             from .bus import asyncio_handler
 
@@ -181,9 +174,9 @@ class GcsService:
                       mission=lambda sysid: self._standard_mission(vid(sysid)),
                       progress=lambda sysid: self.core.mark_dirty([vid(sysid)]),
                       notice=lambda level, text, sysid: self._execute([Notice(level, text, vid(sysid))]),
-                      clock=self.clock, origin=self.config.origin, rates_hz=self.core.standard_rates_hz,
+                      clock=self.clock, origin=self.config.origin.geo, rates_hz=self.core.standard_rates_hz,
                       # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
-                      bytes_per_s=self.config.baud / 10 * self.time_scale,
+                      bytes_per_s=self.config.radio.baud / 10 * self.time_scale,
                       timeout_s=transfer_timeout_s(self.time_scale),
                       ops=self._standard_ops.setdefault(network, {}),
                       raw_fix=lambda sysid, t_s, x_m, y_m: self._on_raw_fix(vid(sysid), t_s, x_m, y_m))
@@ -195,7 +188,7 @@ class GcsService:
     def _on_raw_fix(self, vid: int, t_s: float, x_m: float, y_m: float) -> None:
         """A stock boat's receiver fix (GPS_RAW_INT): recorded for the fused-vs-raw check only."""
         if self._states_out is not None:
-            self._states_out.write(json.dumps({"schema": "oceano.gnss/1", "vessel": vid, "sysid": split(vid)[1],
+            self._states_out.write(json.dumps({"schema": SCHEMA_GNSS, "vessel": vid, "sysid": split(vid)[1],
                                                "t_s": round(t_s, 3),
                                                "x_m": round(x_m, 3), "y_m": round(y_m, 3)},
                                               separators=(",", ":")) + "\n")
@@ -213,7 +206,7 @@ class GcsService:
         if samples and self._states_out is not None:
             for smp in samples:
                 self._states_out.write(json.dumps(
-                    {"schema": "oceano.sample/1", "vessel": vessel_id(network, sysid), "sysid": sysid, "t_s": smp.t_s,
+                    {"schema": SCHEMA_SAMPLE, "vessel": vessel_id(network, sysid), "sysid": sysid, "t_s": smp.t_s,
                      "x_m": smp.x_m, "y_m": smp.y_m,
                      "valid": int(smp.valid)}, separators=(",", ":")) + "\n")
         self._execute(actions)

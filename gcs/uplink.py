@@ -19,11 +19,11 @@ import numpy as np
 
 from dialect._generated import oceano as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
+from planner import GeoOrigin
 
 from .errors import GcsError
 
 if TYPE_CHECKING:
-    from .core.mission import MissionSettings
     from .store import PathRecord
 
 
@@ -42,6 +42,19 @@ class UplinkTiming:
     def timeout(self, cycle_s: float, airtime_s: float) -> float:
         """Time to wait for an acknowledgement on a slotted link."""
         return max(self.ack_timeout_s, 2.0 * cycle_s + 2.0 * airtime_s)
+
+
+@dataclass(frozen=True)
+class MissionSettings:
+    """What a mission uplink is built with (taken from :class:`gcs.core.CoreConfig`)."""
+
+    origin: GeoOrigin
+    timing: UplinkTiming = UplinkTiming()
+    window_points: int = 20  # oceano: sub-waypoints per OCEANO_PATH_WINDOW
+    lookahead_points: int = 30  # oceano: send the next window when fewer are held ahead
+    standard_window_items: int = 8  # stock: waypoints per mission upload
+    standard_refill_items: int = 2  # stock: upload the next window at this many left
+    standard_every: int = 10  # stock: a mission item every N sub-waypoints on a straight
 
 
 class PathState(enum.Enum):

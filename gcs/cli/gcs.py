@@ -65,10 +65,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def build_config(args: argparse.Namespace):
-    from dataclasses import replace
     from pathlib import Path
 
-    from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, load_config
+    from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, load_config, replace
     from gcs.vessel_id import VesselIdError
     from gcs.vessel_id import check as check_vessel
 
@@ -134,7 +133,7 @@ def build_config(args: argparse.Namespace):
     if args.lost_after is not None:
         if not args.lost_after > 0:
             raise ConfigError(f"--lost-after {args.lost_after}: must be positive")
-        cfg = replace(cfg, lost_after_s=args.lost_after)
+        cfg = replace(cfg, registry=replace(cfg.registry, lost_after_s=args.lost_after))
     missions = list(cfg.missions)
     for spec in args.mission:
         vid, sep, file = spec.partition(":")

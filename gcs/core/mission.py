@@ -12,15 +12,12 @@ two classes writes their internals.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from planner import GeoOrigin
-
 from ..standard.mission import StandardMission
-from ..uplink import PathUplink, UplinkTiming
+from ..uplink import MissionSettings, PathUplink
 
 if TYPE_CHECKING:
     from typing import Self
@@ -29,19 +26,6 @@ if TYPE_CHECKING:
 
 #: The counters every mission uplink keeps, as status and link payloads name them.
 UPLINK_COUNTERS = ("windows_sent", "windows_acked", "retries", "failures", "last_ack_delay_s")
-
-
-@dataclass(frozen=True)
-class MissionSettings:
-    """What a mission uplink is built with (taken from :class:`gcs.core.CoreConfig`)."""
-
-    origin: GeoOrigin
-    timing: UplinkTiming = UplinkTiming()
-    window_points: int = 20  # oceano: sub-waypoints per OCEANO_PATH_WINDOW
-    lookahead_points: int = 30  # oceano: send the next window when fewer are held ahead
-    standard_window_items: int = 8  # stock: waypoints per mission upload
-    standard_refill_items: int = 2  # stock: upload the next window at this many left
-    standard_every: int = 10  # stock: a mission item every N sub-waypoints on a straight
 
 
 @runtime_checkable

@@ -7,7 +7,8 @@ names below are what the CLI, the tests and the benchmarks use.
 
 from .analysis import load_paths, load_raw_gnss, load_standard_samples, load_states, load_truth, summarise
 from .plots import plot_demo
-from .run import DemoConfig, DemoError, Processes, boat_offset, free_tcp_port, free_udp_port, run_demo
+from .config import DemoConfig
+from .run import DemoError, Processes, boat_offset, free_tcp_port, free_udp_port, run_demo
 
 __all__ = [
     "DemoConfig", "DemoError", "Processes", "boat_offset", "free_tcp_port", "free_udp_port",

@@ -20,7 +20,7 @@ from gcs.bus.payloads import SCHEMA_GNSS, SCHEMA_PATH, SCHEMA_SAMPLE, SCHEMA_STA
 from simulator.paths import cross_track_error
 
 if TYPE_CHECKING:
-    from .run import DemoConfig
+    from .config import DemoConfig
 
 
 def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:

@@ -14,7 +14,7 @@ import numpy as np
 from .analysis import load_paths, load_run, position_error_m
 
 if TYPE_CHECKING:
-    from .run import DemoConfig
+    from .config import DemoConfig
 
 
 def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:

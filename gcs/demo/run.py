@@ -31,7 +31,6 @@ import socket
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from gcs.bus.payloads import SCHEMA_STATE
@@ -39,6 +38,7 @@ from gcs.errors import GcsError
 from planner import bundled_mission_path
 
 from .analysis import summarise
+from .config import DemoConfig
 from .plots import plot_demo
 
 PY = [sys.executable, "-m", "gcs.cli"]
@@ -46,29 +46,6 @@ PY = [sys.executable, "-m", "gcs.cli"]
 
 class DemoError(GcsError, RuntimeError):
     """A demo process failed to start or died; names it and shows its last output."""
-
-
-@dataclass(frozen=True)
-class DemoConfig:
-    boats: int = 3
-    loss: float = 0.05
-    speed: float = 5.0
-    duration_s: float = 900.0  # simulated seconds at most
-    out: Path = Path("demo-out")
-    seed: int = 1
-    consoles: int = 1  # recording consoles (JSON lines to files)
-    table_console: bool = False  # a live table on this terminal
-    late_console: bool = True  # one more console started late, asked once (latest state at once)
-    zenoh_port: int = 7447
-    mavlink_out: bool = True
-    mavlink_out_port: int | None = None  # where MAVLink out goes (udpout); None: a free port
-    spacing_m: float = 2.0
-    offsets_m: tuple[tuple[float, float], ...] = field(default=())
-    standard_boats: int = 0  # stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK
-
-    @property
-    def sysids(self) -> list[int]:
-        return list(range(1, self.boats + self.standard_boats + 1))
 
 
 def free_udp_port() -> int:

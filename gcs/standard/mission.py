@@ -21,11 +21,10 @@ import numpy as np
 
 from planner import GeoOrigin, to_geodetic
 
-from ..uplink import MissionBook
+from ..uplink import MissionBook, MissionSettings
 from .errors import StandardError
 
 if TYPE_CHECKING:
-    from ..core.mission import MissionSettings
     from ..store import PathRecord
 
 MAV_CMD_NAV_WAYPOINT = 16

@@ -24,7 +24,7 @@ from planner import PlannerError, VehicleLimits, plan_path
 from simulator.errors import WindowError
 from simulator.guidance import GuidanceOutput, Mode, PathFollower
 from simulator.vehicle.config import VehicleConfig
-from simulator.vehicle.missions import MissionServer
+from simulator.vehicle.missions import MissionServer, mission_current_message
 from simulator.vehicle.state import (
     MANUAL_MODES,
     MISSION_PATH_ID,
@@ -33,7 +33,6 @@ from simulator.vehicle.state import (
     ReportedFrame,
     Whereabouts,
 )
-from simulator.vehicle.telemetry import mission_current_message
 from simulator.vehicle.transmitter import Transmitter
 
 

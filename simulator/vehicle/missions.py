@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dialect._generated import oceano as mav
+from dialect.modes import RoverMode
 
 _GLOBAL_FRAMES = frozenset({
     mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_INT,
@@ -244,5 +245,20 @@ class MissionServer:
         return Reply(mav.MAVLink_mission_request_int_message(up.sysid, up.compid, len(up.items)))
 
 
+
+def mission_current_message(n_items: int, current: int, complete: bool, running: bool,
+                            mode: RoverMode) -> mav.MAVLink_mission_current_message:
+    """MISSION_CURRENT for a mission of ``n_items`` (item 0 is home); ``running``: it has been started."""
+    if n_items <= 1:
+        return mav.MAVLink_mission_current_message(0, 65535 if n_items == 0 else 0, mav.MISSION_STATE_NO_MISSION, 0)
+    if complete:
+        state = mav.MISSION_STATE_COMPLETE
+    elif running:
+        state = mav.MISSION_STATE_ACTIVE if mode == RoverMode.AUTO else mav.MISSION_STATE_PAUSED
+    else:
+        state = mav.MISSION_STATE_NOT_STARTED
+    in_auto = 1 if mode == RoverMode.AUTO else 2
+    return mav.MAVLink_mission_current_message(current, n_items - 1, state, in_auto)
+
 __all__ = ["CurrentRequested", "MISSION_MESSAGES", "MissionCleared", "MissionEvent", "MissionItem",
-           "MissionServer", "MissionStored", "Reply", "Upload", "waypoint_items"]
+           "MissionServer", "MissionStored", "Reply", "Upload", "mission_current_message", "waypoint_items"]

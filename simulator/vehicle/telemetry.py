@@ -22,6 +22,7 @@ from dialect.modes import RoverMode
 from dialect.stream import Frame
 from simulator.sensors import SensorReading
 from simulator.vehicle.config import VehicleConfig
+from simulator.vehicle.missions import mission_current_message
 from simulator.vehicle.state import (
     MANUAL_MODES,
     MISSION_PATH_ID,
@@ -85,21 +86,6 @@ def heartbeat_message(mode: RoverMode, armed: bool, failsafe: bool) -> mav.MAVLi
         status = mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY
     return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                          base, int(mode), status, 3)
-
-
-def mission_current_message(n_items: int, current: int, complete: bool, running: bool,
-                            mode: RoverMode) -> mav.MAVLink_mission_current_message:
-    """MISSION_CURRENT for a mission of ``n_items`` (item 0 is home); ``running``: it has been started."""
-    if n_items <= 1:
-        return mav.MAVLink_mission_current_message(0, 65535 if n_items == 0 else 0, mav.MISSION_STATE_NO_MISSION, 0)
-    if complete:
-        state = mav.MISSION_STATE_COMPLETE
-    elif running:
-        state = mav.MISSION_STATE_ACTIVE if mode == RoverMode.AUTO else mav.MISSION_STATE_PAUSED
-    else:
-        state = mav.MISSION_STATE_NOT_STARTED
-    in_auto = 1 if mode == RoverMode.AUTO else 2
-    return mav.MAVLink_mission_current_message(current, n_items - 1, state, in_auto)
 
 
 class Telemetry:
