@@ -83,17 +83,13 @@ from msgspec import Meta
 from planner import GeoOrigin
 
 from .core import CoreConfig
-from .errors import GcsError
+from .errors import ConfigError
 from .link.urls import LinkUrlError, parse_url
 from .vessel_id import MAX_NETWORK, VesselIdError
 from .vessel_id import check as check_vessel
 
 _CORE = CoreConfig()
 Positive = Annotated[float, Meta(gt=0)]
-
-
-class ConfigError(GcsError, ValueError):
-    """A configuration value is missing, of the wrong type or out of range."""
 
 
 class _Table(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

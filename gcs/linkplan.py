@@ -23,15 +23,11 @@ from dialect.budget import BITS_PER_BYTE_8N1, realistic_samples
 from dialect.messages import LinkPlan, SampleBatch
 from dialect.stream import Encoder
 
-from .errors import GcsError
+from .errors import LinkPlanError
 
 HEARTBEAT_BYTES = 21
 PATH_ACK_BYTES = 12 + 14
 SIGNATURE_BYTES = 13
-
-
-class LinkPlanError(GcsError, ValueError):
-    """The fleet's telemetry does not fit the channel."""
 
 
 @dataclass(frozen=True)

@@ -27,9 +27,8 @@ from typing import Any
 
 from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
-from .errors import StoreError
+from .errors import CommandFailed, StoreError
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
-from .errors import GcsError
 from .linkplan import price_batches
 from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
 from .tlog import TlogWriter
@@ -52,10 +51,6 @@ class ServiceStats:
     publish_errors: int = 0
     #: Exceptions the loop caught and survived, by where and kind ("tick:KeyError", ...).
     faults: dict[str, int] = field(default_factory=dict)
-
-
-class CommandFailed(GcsError, RuntimeError):
-    """A command that broke inside the GCS (a bug, not the operator's input): counted, logged."""
 
 
 def core_config(cfg: GcsConfig) -> CoreConfig:

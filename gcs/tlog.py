@@ -25,7 +25,7 @@ from pathlib import Path
 
 from dialect.stream import HEADER_V1, HEADER_V2, INCOMPAT_SIGNED, MAGIC_V1, MAGIC_V2, SIGNATURE_LEN
 
-from .errors import GcsError, TlogOpenError
+from .errors import TlogError, TlogOpenError
 
 __all__ = ["TlogError", "TlogOpenError", "TlogWriter", "read_tlog"]
 
@@ -34,10 +34,6 @@ log = logging.getLogger("oceano.gcs.tlog")
 _STAMP = struct.Struct(">Q")
 RETRY_FIRST_S = 1.0
 RETRY_MAX_S = 5.0
-
-
-class TlogError(GcsError, ValueError):
-    """A tlog file is malformed; names the file and the byte offset."""
 
 
 def _errno_name(exc: OSError) -> str:

@@ -21,14 +21,10 @@ from dialect._generated import oceano as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
 from planner import GeoOrigin
 
-from .errors import GcsError
+from .errors import UplinkError
 
 if TYPE_CHECKING:
     from .store import PathRecord
-
-
-class UplinkError(GcsError, RuntimeError):
-    """An uplink gave up after its retries; names the vessel and what was not acknowledged."""
 
 
 @dataclass(frozen=True)

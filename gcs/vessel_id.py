@@ -19,15 +19,11 @@ on both is one vessel. Links declared on different networks never share a vessel
 
 from __future__ import annotations
 
-from .errors import GcsError
+from .errors import VesselIdError
 
 STRIDE = 1000
 MAX_NETWORK = 999
 MAX_SYSID = 254
-
-
-class VesselIdError(GcsError, ValueError):
-    """A vessel id, network or system id out of range; names the value."""
 
 
 def vessel_id(network: int, sysid: int) -> int:

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from simulator.control import LqrGains, LqrWeights, control_law, design_lqr
-from simulator.dynamics import CALM, BoatParams, Environment, f, rk4_step, wind_loads, wrap_angle
+from dialect.angles import wrap_angle
+from simulator.dynamics import CALM, BoatParams, Environment, f, rk4_step, wind_loads
 from simulator.errors import SimulatorParameterError, SimulatorShapeError
 from simulator.guidance import GuidanceParams, Mode, PathFollower
 from simulator.navigation import NavFilter, NavParams

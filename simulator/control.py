@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from simulator.dynamics import BoatParams, saturate, wrap_angle
+from dialect.angles import wrap_angle
+from simulator.dynamics import BoatParams, saturate
 from simulator.errors import SimulatorParameterError
 
 

@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dialect.angles import wrap_angle
 
 from simulator.errors import SimulatorParameterError, SimulatorShapeError
 

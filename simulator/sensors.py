@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulator.dynamics import OMEGA, THETA, V, wrap_angle
+from dialect.angles import wrap_angle
+from simulator.dynamics import OMEGA, THETA, V
 from simulator.errors import SimulatorParameterError
 
 VALID_X = 1 << 0

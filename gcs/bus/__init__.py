@@ -5,13 +5,10 @@ One module a role: :mod:`~gcs.bus.keys` (the key space ``oceano/<fleet>/...``),
 :mod:`~gcs.bus.acl` (logins and the access control by role), :mod:`~gcs.bus.config`
 (:class:`BusConfig`), :mod:`~gcs.bus.session` (:class:`FleetBus`, the GCS's session),
 :mod:`~gcs.bus.client` (:func:`send_command`, :func:`asyncio_handler` and the console's
-:class:`FleetWatch`), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names below
-are the public face: ``from gcs.bus import FleetBus``.
+:class:`FleetWatch`), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in
+``__all__`` are the public face: ``from gcs.bus import FleetBus``.
 """
 
-from .acl import ACL_MESSAGES, GCS_USER, access_control, read_credentials, read_users_file
-from .client import FleetWatch, asyncio_handler, send_command
-from .config import ENDPOINT_FORM, ENDPOINT_PROTOCOLS, MODES, BusConfig, check_endpoint, parse_cfg_override, zenoh_reason
 from .errors import (
     BusClosedError,
     BusConfigError,
@@ -52,7 +49,28 @@ from .payloads import (
     encode_payload,
     json_depth,
 )
-from .session import BusStats, CommandHandler, FleetBus
+
+# The Zenoh session's modules load on first use (PEP 562): the core imports the payload
+# schemas and the key space from here, and stays free of Zenoh (a sans-IO core, a quick replay).
+_LAZY = {
+    **dict.fromkeys(("ACL_MESSAGES", "GCS_USER", "access_control", "read_credentials", "read_users_file"), "acl"),
+    **dict.fromkeys(("FleetWatch", "asyncio_handler", "send_command"), "client"),
+    **dict.fromkeys(("ENDPOINT_FORM", "ENDPOINT_PROTOCOLS", "MODES", "BusConfig", "check_endpoint",
+                     "parse_cfg_override", "zenoh_reason"), "config"),
+    **dict.fromkeys(("BusStats", "CommandHandler", "FleetBus"), "session"),
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "ACL_MESSAGES", "ALIVE", "ENDPOINT_FORM", "ENDPOINT_PROTOCOLS", "EVERY_FLEET_ALIVE", "FLEET_NAME_RULE",

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import GcsError
+from ..errors import CommandError
 from ..vessel_id import MAX_NETWORK, STRIDE, VesselIdError
 from ..vessel_id import check as check_vessel
 
@@ -31,15 +31,6 @@ MAX_WAYPOINTS = 2_000
 MAX_TEXT = 4_096
 MIN_RATE_HZ, MAX_RATE_HZ = 0.1, 50.0
 MIN_CYCLE_S, MAX_CYCLE_S = 0.1, 10.0
-
-
-class CommandError(GcsError, ValueError):
-    """An operator command that cannot be carried out; says which verb, which field and why."""
-
-    def __init__(self, message: str, verb: str | None = None, field: str | None = None) -> None:
-        super().__init__(message)
-        self.verb = verb
-        self.field = field
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,7 @@ from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, Vessel
 from ..uplink import CommandUplink
 from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
 from . import durability, paths
-from .channel import REPLAN_MIN_INTERVAL_S, Channel
+from .channel import Channel
 from .commands import CommandError, validate
 from .mission import MissionUplink, mission_type
 from .model import Acked, Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel

@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 
 from gcs.bus.payloads import SCHEMA_STATE
-from gcs.errors import GcsError
+from gcs.errors import DemoError
 from planner import bundled_mission_path
 
 from .analysis import summarise
@@ -42,10 +42,6 @@ from .config import DemoConfig
 from .plots import plot_demo
 
 PY = [sys.executable, "-m", "gcs.cli"]
-
-
-class DemoError(GcsError, RuntimeError):
-    """A demo process failed to start or died; names it and shows its last output."""
 
 
 def free_udp_port() -> int:

@@ -15,15 +15,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from gcs.errors import GcsError
+from gcs.errors import TransportError
 from gcs.link.urls import LinkUrl, parse_url
 
 Address = tuple[str, int] | str
 OnData = Callable[[bytes, Address], None]
-
-
-class TransportError(GcsError, OSError):
-    """A link could not be opened or used; names the URL."""
 
 
 class UdpLink:

@@ -9,11 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from gcs.errors import GcsError
-
-
-class LinkUrlError(GcsError, ValueError):
-    """A link URL that cannot be parsed; names the URL and what is wrong."""
+from gcs.errors import LinkUrlError
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,7 @@
-"""Errors of the stock-boat support: one root, :class:`StandardError`, under :class:`gcs.errors.GcsError`."""
+"""The errors of the stock-boat support, defined in :mod:`gcs.errors` (the whole tree)."""
 
 from __future__ import annotations
 
-from ..errors import GcsError
+from ..errors import StandardError, StandardTimeout
 
-
-
-class StandardError(GcsError, RuntimeError):
-    """A standard boat refused or failed a request (command, mission upload); says which and why."""
-
-
-class StandardTimeout(StandardError, TimeoutError):
-    """A standard boat did not answer within the link-scaled timeout."""
+__all__ = ["StandardError", "StandardTimeout"]

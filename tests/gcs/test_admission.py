@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.core import CoreConfig, Forget, GcsCore, Publish, Send

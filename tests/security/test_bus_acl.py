@@ -11,7 +11,6 @@ message had its chance, and next to a positive control that proves the path work
 from __future__ import annotations
 
 import json
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass

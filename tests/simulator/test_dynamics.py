@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.integrate import solve_ivp
 
-from simulator.dynamics import (BoatParams, Environment, f, integrate, rk4_step, saturate,
-                                wrap_angle)
+from dialect.angles import wrap_angle
+from simulator.dynamics import (BoatParams, Environment, f, integrate, rk4_step, saturate)
 from simulator.errors import SimulatorError, SimulatorParameterError
 
 P = BoatParams()
