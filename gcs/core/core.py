@@ -7,7 +7,8 @@ notices. Operator commands (``command``) take and return plain dicts. Nothing he
 socket, a clock or Zenoh, so every rule is testable on a simulated clock. The core composes
 its parts: one :class:`~gcs.core.channel.Channel` per network, the payload builders
 (:mod:`gcs.core.payloads`), the path checks (:mod:`gcs.core.paths`), the durable records
-(:mod:`gcs.core.durability`), the verb table (:mod:`gcs.core.commands`), and a
+(:mod:`gcs.core.durability`), the verb table (:mod:`gcs.core.commands`), the signing keys
+(:mod:`gcs.core.keys`), the GCS's turn on the air (:mod:`gcs.core.transmit`), and a
 :class:`~gcs.core.mission.MissionUplink` per vessel with a path.
 
 The channel is time-divided (:mod:`gcs.linkplan`): each cycle starts with the GCS HEARTBEAT
@@ -20,8 +21,8 @@ frames, their link traffic is reserved as contention airtime in the plan, the up
 them nothing (no origin, link plan or windows: they know no oceano dialect), and their
 commands and mission windows leave the core as :class:`Drive` actions and a
 :class:`gcs.standard.StandardMission` that the MAVSDK shell carries out. Over 600 lines as
-one responsibility: the core's event handling and its uplink scheduling, which share every
-table the parts keep.
+one responsibility: routing each input (a frame, a registry event, a timer, a command) to the
+part it concerns, and keeping the tables of vessels and channels those parts share.
 """
 
 from __future__ import annotations
@@ -37,7 +38,6 @@ from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode, mode_name
-from dialect.signing import SignatureVerifier
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
 from planner import VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
@@ -49,14 +49,15 @@ from ..uplink import CommandUplink
 from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
 from . import durability, paths
 from .channel import Channel
+from .keys import FleetKeys
 from .commands import CommandError, validate
 from .mission import MissionUplink, mission_type
-from .model import Acked, Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
+from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
+from .transmit import Transmitter
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
-MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
 #: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
 LOST_CYCLES = 2.5
@@ -76,11 +77,7 @@ class GcsCore:
         # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),
         # boats with the key refuse anything unsigned, signed with another key, or replayed, and
         # the GCS refuses the same of their telemetry (unless a link accepts unsigned frames).
-        # ``wall`` (Unix s) bounds how far a signed timestamp may lead and how old a new stream
-        # may start; without it (a simulated clock) only the order within a stream is checked.
-        self._signing_key = signing_key
-        self._vessel_keys = dict(vessel_keys or {})
-        self._wall = wall
+        self.keys = FleetKeys(signing_key, vessel_keys, wall, config.max_lead_s)
         self._next_path_id = 1  # one counter for the fleet: a path id is never reused (gcs.store)
         self._link_network: dict[str, int] = {}
         # One radio channel per network, each with its own time-division plan and cycle.
@@ -99,6 +96,7 @@ class GcsCore:
         #: from a vessel that signs, an id outside the roster, system 0 or 255.
         self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
                         "not_in_roster": 0, "reserved_sysid": 0}
+        self.transmitter = Transmitter(self.registry, self.keys, config.timing, self.stats)
 
     # -------------------------------------------------------------------- links
     def add_link(self, name: str, datagram: bool = True, network: int = 0, accept_unsigned: bool = False) -> None:
@@ -108,19 +106,8 @@ class GcsCore:
         sending vessel's own key; ``accept_unsigned`` also takes unsigned frames (stock boats
         without signing), but never from a vessel that has signed before.
         """
-        self._parsers[name] = FrameParser(datagram=datagram, verifier=self._verifier(network, accept_unsigned))
+        self._parsers[name] = FrameParser(datagram=datagram, verifier=self.keys.verifier(network, accept_unsigned))
         self._link_network[name] = network
-
-    def _verifier(self, network: int, accept_unsigned: bool) -> SignatureVerifier | None:
-        fleet = () if self._signing_key is None else (self._signing_key,)
-        keys: dict[int | None, tuple[bytes, ...]] = {None: fleet}
-        for vid, key in self._vessel_keys.items():
-            if vid // STRIDE == network:
-                keys[vid % STRIDE] = (key, *fleet)
-        if not any(keys.values()):
-            return None
-        return SignatureVerifier(keys, accept_unsigned=accept_unsigned, clock=self._wall,
-                                 max_lead_s=self.config.max_lead_s)
 
     def verifying(self, link: str) -> bool:
         """Whether ``link``'s frames are checked against keys."""
@@ -141,19 +128,9 @@ class GcsCore:
         """The channel of ``network`` (made on first use)."""
         ch = self.channels.get(network)
         if ch is None:
-            key = self._signing_key
-            if key is None and self._vessel_keys:
-                key = next(iter(self._vessel_keys.values()))  # replaced per frame (key_for)
             ch = self.channels[network] = Channel(network, Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID,
-                                                                   signing_key=key))
+                                                                   signing_key=self.keys.encoder_key))
         return ch
-
-    def key_for(self, vid: int) -> bytes | None:
-        """The key that signs frames for vessel ``vid``: its own, else the fleet's."""
-        return self._vessel_keys.get(vid, self._signing_key)
-
-    def _encode_for(self, v: Vessel, message) -> bytes:
-        return self.channel(v.network).encoder.encode(message, key=self.key_for(v.vid))
 
     def parser(self, link: str) -> FrameParser:
         if link not in self._parsers:
@@ -442,18 +419,10 @@ class GcsCore:
                                                f"(retention {self.config.retention_s:g} s)", vid)]
 
     def _queue_origin(self, v: Vessel) -> None:
-        if any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup):
-            return
-        o = self.config.origin
-        v.setup.append(Acked(dm.Origin(o.lat_deg, o.lon_deg, o.alt_m, v.sysid, dm.VESSEL_COMPONENT_ID),
-                             mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0))
+        self.transmitter.queue_origin(v, self.config.origin)
 
     def _queue_plan(self, v: Vessel) -> None:
-        plan = self.channel(v.network).plan
-        if plan is None or plan.slot_of(v.sysid) is None:
-            return
-        v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
-        v.setup.append(Acked(plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
+        self.transmitter.queue_plan(v, self.channel(v.network).plan)
 
     def _traffic(self, now_s: float, network: int | None = None) -> dict[int, list[VesselTraffic]]:
         """Per network (or of one), the vessels that hold a slot: those heard within
@@ -535,91 +504,12 @@ class GcsCore:
             heapq.heappush(self._link_due, (now_s + period, vid))
         return actions
 
-    def _send_to(self, v: Vessel, data: bytes) -> Send | None:
-        rec = self.registry.vessels.get(v.vid)
-        if rec is None:
-            return None
-        self.stats["uplink_bytes"] += len(data)
-        self.stats["uplink_frames"] += 1
-        return Send(rec.link, rec.addr, data)
-
     def _cycle(self, now_s: float, network: int) -> list[Action]:
         ch = self.channels[network]
-        plan = ch.plan
-        actions: list[Action] = []
-        heartbeat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                  mav.MAV_STATE_ACTIVE, 3)
-        budget = plan.uplink_bytes_per_cycle
-        bps = plan.bytes_per_s
         records = self.registry.vessels
         vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members)
                                if not records[vid].lost) if v is not None and v.oceano]
-        self.stats["beacons"] += 1
-        if self._signing_key is None and self._vessel_keys:
-            # No fleet key: each boat holds only its own, so the beacon goes once per vessel,
-            # signed for it; the extra beacons come out of the GCS's uplink slot.
-            for i, v in enumerate(vessels):
-                beacon = self._encode_for(v, heartbeat)
-                budget -= len(beacon) if i else 0
-                actions.append(Send(records[v.vid].link, records[v.vid].addr, beacon))
-        else:
-            beacon = ch.encoder.encode(heartbeat)
-            for link, addr in ch.destinations(records):
-                actions.append(Send(link, addr, beacon))
-        if not vessels:
-            return actions
-        # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
-        order = ch.round_robin(vessels)
-        progress = True
-        while progress and budget >= MIN_FRAME_BYTES:
-            progress = False
-            for v in order:
-                frame, events = self._next_uplink(v, now_s, budget, bps)
-                for e in events:
-                    self.stats["uplink_failures"] += 1
-                    actions.append(Notice("warning", f"{v.name}: {e.what}", v.vid))
-                if frame is None:
-                    continue
-                budget -= len(frame)
-                send = self._send_to(v, frame)
-                if send is not None:
-                    actions.append(send)
-                progress = True
-                if budget < MIN_FRAME_BYTES:
-                    break
-        return actions
-
-    def _next_uplink(self, v: Vessel, now_s: float, budget: int, bps: float) -> tuple[bytes | None, list]:
-        ch = self.channel(v.network)
-        plan = ch.plan
-        cycle = plan.cycle_s if plan else self.config.cycle_s
-        timing = self.config.timing
-        encoder = ch.encoder
-        for item in v.setup:
-            if now_s - item.sent_at >= timing.timeout(cycle, 0.05):
-                if encoder.max_frame_len(item.msgid) > budget:
-                    return None, []  # checked before encoding: an unsent frame must not take a seq
-                data = encoder.encode(item.message, key=self.key_for(v.vid))
-                item.sent_at = now_s
-                item.retries += 1
-                return data, []
-        if plan is not None and v.plan_id_acked != plan.plan_id:
-            # Until the vessel keeps to its slot the channel is contended: only the setup goes.
-            return None, []
-        if v.commands is not None:
-            msg, events = v.commands.next_frame(now_s, cycle, 0.05)
-            if msg is not None:
-                return encoder.encode(msg, key=self.key_for(v.vid)), events
-            if events:
-                return None, events
-        origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
-        if v.path is not None and not origin_pending:  # an oceano vessel's PathUplink; local points mean
-            # nothing without our origin
-            window, events = v.path.next_frame(now_s, cycle, 128 / bps)
-            if window is not None:
-                return encoder.encode(window, key=self.key_for(v.vid)), events
-            return None, events
-        return None, []
+        return self.transmitter.cycle(now_s, ch, vessels)
 
     # ----------------------------------------------------------------- payloads
     def state_payload(self, v: Vessel) -> dict:

@@ -1,0 +1,137 @@
+"""The GCS's turn on the air: each network's cycle opens with the beacon, then the uplink slot.
+
+Every cycle of a network's plan (:mod:`gcs.linkplan`) the GCS sends its HEARTBEAT beacon (the
+boats time their slots from it) and then, within the bytes its slot holds, one frame per vessel
+per pass, round robin: first the setup each vessel has not acknowledged (origin, link plan),
+then queued commands, then sub-waypoint windows. A vessel that does not yet keep to its slot
+gets only its setup, so the contended channel carries as little as possible. The slot is
+checked before a frame is encoded, so an unsent frame never takes a sequence number.
+"""
+
+from __future__ import annotations
+
+from dialect import messages as dm
+from dialect._generated import oceano as mav
+
+from ..linkplan import ChannelPlan
+from ..registry import Registry
+from ..uplink import UplinkTiming
+from .channel import Channel
+from .keys import FleetKeys
+from .model import Acked, Action, Notice, Send, Vessel
+
+MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
+#: Airtime (s) of a command or setup frame, for its acknowledgement timeout.
+SHORT_FRAME_S = 0.05
+
+
+class Transmitter:
+    """Builds each cycle's frames for one GCS; its collaborators are given, never reached for."""
+
+    def __init__(self, registry: Registry, keys: FleetKeys, timing: UplinkTiming, stats: dict) -> None:
+        self.registry = registry
+        self.keys = keys
+        self.timing = timing
+        self.stats = stats  # the core's counters: beacons, uplink bytes and frames, failures
+
+    # ---------------------------------------------------------------- setup
+    @staticmethod
+    def queue_origin(v: Vessel, origin) -> None:
+        """Send our mission origin until the vessel acknowledges it."""
+        if any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup):
+            return
+        v.setup.append(Acked(dm.Origin(origin.lat_deg, origin.lon_deg, origin.alt_m, v.sysid, dm.VESSEL_COMPONENT_ID),
+                             mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0))
+
+    @staticmethod
+    def queue_plan(v: Vessel, plan: ChannelPlan | None) -> None:
+        """Send the vessel its slot of ``plan`` (replacing an older plan) until it acknowledges it."""
+        if plan is None or plan.slot_of(v.sysid) is None:
+            return
+        v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
+        v.setup.append(Acked(plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
+
+    # ---------------------------------------------------------------- cycle
+    def cycle(self, now_s: float, ch: Channel, vessels: list[Vessel]) -> list[Action]:
+        """The beacon and the uplink of one cycle of ``ch``; ``vessels``: its oceano vessels heard."""
+        plan = ch.plan
+        records = self.registry.vessels
+        actions: list[Action] = []
+        heartbeat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                  mav.MAV_STATE_ACTIVE, 3)
+        budget = plan.uplink_bytes_per_cycle
+        self.stats["beacons"] += 1
+        if self.keys.beacon_per_vessel:
+            # Each boat holds only its own key: one beacon per vessel, signed for it; the extra
+            # beacons come out of the GCS's uplink slot.
+            for i, v in enumerate(vessels):
+                beacon = ch.encoder.encode(heartbeat, key=self.keys.key_for(v.vid))
+                budget -= len(beacon) if i else 0
+                actions.append(Send(records[v.vid].link, records[v.vid].addr, beacon))
+        else:
+            beacon = ch.encoder.encode(heartbeat)
+            for link, addr in ch.destinations(records):
+                actions.append(Send(link, addr, beacon))
+        if not vessels:
+            return actions
+        # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
+        order = ch.round_robin(vessels)
+        progress = True
+        while progress and budget >= MIN_FRAME_BYTES:
+            progress = False
+            for v in order:
+                frame, events = self._next(v, ch, now_s, budget)
+                for e in events:
+                    self.stats["uplink_failures"] += 1
+                    actions.append(Notice("warning", f"{v.name}: {e.what}", v.vid))
+                if frame is None:
+                    continue
+                budget -= len(frame)
+                send = self._send_to(v, frame)
+                if send is not None:
+                    actions.append(send)
+                progress = True
+                if budget < MIN_FRAME_BYTES:
+                    break
+        return actions
+
+    def _send_to(self, v: Vessel, data: bytes) -> Send | None:
+        """To the address of the vessel's last accepted frame."""
+        rec = self.registry.vessels.get(v.vid)
+        if rec is None:
+            return None
+        self.stats["uplink_bytes"] += len(data)
+        self.stats["uplink_frames"] += 1
+        return Send(rec.link, rec.addr, data)
+
+    def _next(self, v: Vessel, ch: Channel, now_s: float, budget: int) -> tuple[bytes | None, list]:
+        """The next frame for ``v`` that fits ``budget`` bytes, and the uplink failures found."""
+        plan = ch.plan
+        cycle, encoder, key = plan.cycle_s, ch.encoder, self.keys.key_for(v.vid)
+        for item in v.setup:
+            if now_s - item.sent_at >= self.timing.timeout(cycle, SHORT_FRAME_S):
+                if encoder.max_frame_len(item.msgid) > budget:
+                    return None, []  # checked before encoding: an unsent frame must not take a seq
+                data = encoder.encode(item.message, key=key)
+                item.sent_at = now_s
+                item.retries += 1
+                return data, []
+        if v.plan_id_acked != plan.plan_id:
+            # Until the vessel keeps to its slot the channel is contended: only the setup goes.
+            return None, []
+        if v.commands is not None:
+            msg, events = v.commands.next_frame(now_s, cycle, SHORT_FRAME_S)
+            if msg is not None:
+                return encoder.encode(msg, key=key), events
+            if events:
+                return None, events
+        origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
+        if v.path is not None and not origin_pending:  # local points mean nothing without our origin
+            window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s)  # an oceano PathUplink
+            if window is not None:
+                return encoder.encode(window, key=key), events
+            return None, events
+        return None, []
+
+
+__all__ = ["MIN_FRAME_BYTES", "Transmitter"]
