@@ -13,6 +13,15 @@ from pathlib import Path
 from gcs.demo import free_udp_port  # noqa: F401 (re-exported for the tests)
 
 REPO = Path(__file__).resolve().parents[1]
+PY = [sys.executable, "-m", "gcs.cli"]
+
+
+def leg_mission(*points_m: tuple[float, float], name: str | None = None) -> str:
+    """A mission file (TOML) through ``points_m`` (local ENU, m) from the fleet's default origin."""
+    lines = ([f'name = "{name}"'] if name else []) + ["[origin]", "lat_deg = 57.0525", "lon_deg = 9.9270"]
+    for x, y in points_m:
+        lines += ["[[waypoint]]", f"x_m = {x!r}", f"y_m = {y!r}"]
+    return "\n".join(lines) + "\n"
 
 
 @contextlib.contextmanager

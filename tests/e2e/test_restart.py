@@ -6,7 +6,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -14,26 +13,12 @@ import pytest
 
 from gcs.demo import free_tcp_port, free_udp_port
 from gcs.tlog import read_tlog
+from tests.procs import PY, leg_mission
 
 pytestmark = pytest.mark.e2e
 
-MISSION = """
-name = "restart test"
-[origin]
-lat_deg = 57.0525
-lon_deg = 9.9270
-[[waypoint]]
-x_m = 0.0
-y_m = 0.0
-[[waypoint]]
-x_m = 160.0
-y_m = 0.0
-[[waypoint]]
-x_m = 160.0
-y_m = 60.0
-"""
+MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="restart test")
 SPEED = 10.0
-PY = [sys.executable, "-m", "gcs.cli"]
 
 
 def _states(path: Path) -> list[dict]:

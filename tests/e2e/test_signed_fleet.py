@@ -5,27 +5,16 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
 from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import PY, leg_mission
 
 pytestmark = pytest.mark.e2e
-PY = [sys.executable, "-m", "gcs.cli"]
-MISSION = """
-[origin]
-lat_deg = 57.0525
-lon_deg = 9.9270
-[[waypoint]]
-x_m = 0.0
-y_m = 0.0
-[[waypoint]]
-x_m = 80.0
-y_m = 0.0
-"""
+MISSION = leg_mission((0.0, 0.0), (80.0, 0.0))
 
 
 def _last_state(path: Path) -> dict:

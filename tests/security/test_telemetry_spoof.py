@@ -14,7 +14,6 @@ import json
 import signal
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -25,22 +24,12 @@ from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import PY, leg_mission
 
 pytestmark = pytest.mark.e2e
-PY = [sys.executable, "-m", "gcs.cli"]
 OTHER_KEY = bytes(range(7, 39))
 FAKE_X_M = 4200.0
-MISSION = """
-[origin]
-lat_deg = 57.0525
-lon_deg = 9.9270
-[[waypoint]]
-x_m = 0.0
-y_m = 0.0
-[[waypoint]]
-x_m = 80.0
-y_m = 0.0
-"""
+MISSION = leg_mission((0.0, 0.0), (80.0, 0.0))
 
 
 def _forgeries() -> list[bytes]:
