@@ -6,7 +6,9 @@ isotropic acceleration noise bound (see :mod:`estimator.measurement`), ``R`` is
 diagonal. So the fleet stores, per vessel and axis, the three state entries and the six
 unique entries of the 3×3 covariance, entry-major: ``x[comp, axis, slot]`` and
 ``P[entry, axis, slot]``. Every operation then is an elementwise numpy op on contiguous
-``(3, B)`` arrays, with no batched small-matrix products (which numpy runs slowly).
+``(3, B)`` arrays, with no batched small-matrix products (which numpy runs slowly). Over
+600 lines as one responsibility: this storage layout and the predict/update written for it
+(the slot allocator, the gating and the masks all index the same arrays).
 
 The update processes the (at most three) scalar measurements of each block in
 sequence, which for a diagonal ``R`` is algebraically the batch update. Per scalar
