@@ -59,6 +59,8 @@ from planner.path import PlannedPath, plan_path
 _LIMIT_FIELDS = tuple(f.name for f in fields(VehicleLimits))
 #: Missions shipped in ``planner/data`` (name → file).
 BUNDLED_MISSIONS = {"limfjord": "limfjord_mission.toml"}
+#: One line per bundled mission, for the messages that list them.
+BUNDLED_DESCRIPTIONS = {"limfjord": "the demo on Limfjorden at Aalborg"}
 
 
 @dataclass(frozen=True)
@@ -110,11 +112,35 @@ def plan_mission(mission: Mission, turn_model: str = "exact", check_fence: bool 
     return path
 
 
+def bundled_missions_text() -> str:
+    """The bundled missions as ``name (description)``, comma-separated, for error messages."""
+    return ", ".join(f"{name} ({BUNDLED_DESCRIPTIONS.get(name, BUNDLED_MISSIONS[name])})"
+                     for name in sorted(BUNDLED_MISSIONS))
+
+
 def bundled_mission_path(name: str = "limfjord") -> Path:
     """File of a mission shipped with the package (``"limfjord"``: the demo at Aalborg)."""
     if name not in BUNDLED_MISSIONS:
-        raise MissionFileError(f"no bundled mission {name!r}; available: {sorted(BUNDLED_MISSIONS)}")
+        raise MissionFileError(f"no bundled mission {name!r}; bundled missions: {bundled_missions_text()}")
     return Path(str(resources.files("planner.data").joinpath(BUNDLED_MISSIONS[name])))
+
+
+def resolve_mission(source: str | Path) -> Path:
+    """The file a MISSION argument names: an existing file, else a bundled mission's name.
+
+    Raises
+    ------
+    MissionFileError
+        When ``source`` is neither, listing the bundled missions: a user who typed a place
+        name (``aalborg``) learns what there is, not only that no such file exists.
+    """
+    p = Path(source)
+    if p.exists():
+        return p
+    if str(source) in BUNDLED_MISSIONS:
+        return bundled_mission_path(str(source))
+    raise MissionFileError(f"{source}: no such mission file, and not a bundled mission; "
+                           f"bundled missions: {bundled_missions_text()}")
 
 
 def load_mission(path: str | Path) -> Mission:

@@ -36,12 +36,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from planner.errors import PlannerError
-    from planner.mission import BUNDLED_MISSIONS, bundled_mission_path, load_mission, plan_mission
+    from planner.mission import load_mission, plan_mission, resolve_mission
 
     try:
-        source = args.mission
-        if source in BUNDLED_MISSIONS and not Path(source).exists():
-            source = bundled_mission_path(source)
+        source = resolve_mission(args.mission)
         mission = load_mission(source)
         changes = {k: v for k, v in (("speed_mps", args.speed),
                                      ("lateral_accel_mps2", args.lateral_accel),
