@@ -1,8 +1,10 @@
-"""Link URLs as pymavlink and MAVSDK write them.
+"""Link URLs as pymavlink, MAVProxy and MAVSDK write them.
 
 ``udpin:HOST:PORT`` listens (answers whoever sent last), ``udpout:HOST:PORT`` sends to a fixed
-peer, ``serial:DEVICE:BAUD`` opens a serial port. MAVSDK's spellings (``udpin://0.0.0.0:14540``,
-``udp://:14540``, ``serial:///dev/ttyUSB0:57600``) are accepted too.
+peer, ``tcp:HOST:PORT`` connects to a TCP server (ArduPilot SITL's ``tcp:127.0.0.1:5760``),
+``tcpin:HOST:PORT`` is a TCP server that one or more clients connect to, ``serial:DEVICE:BAUD``
+opens a serial port. MAVSDK's spellings (``udpin://0.0.0.0:14540``, ``udp://:14540``,
+``tcp://127.0.0.1:5760``, ``serial:///dev/ttyUSB0:57600``) are accepted too.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from gcs.errors import LinkUrlError
 
 @dataclass(frozen=True)
 class LinkUrl:
-    scheme: str  # "udpin" | "udpout" | "serial"
+    scheme: str  # "udpin" | "udpout" | "tcp" | "tcpin" | "serial"
     host: str = ""
     port: int = 0
     device: str = ""
@@ -26,15 +28,20 @@ class LinkUrl:
         return f"{self.scheme}:{self.host}:{self.port}"
 
 
+#: Every form :func:`parse_url` accepts, for the messages that refuse a URL.
+FORMS = "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT, serial:DEVICE:BAUD"
+_LISTENING = ("udpin", "tcpin")  # port 0 allowed (the system picks one), host defaults to any
+
+
 def parse_url(url: str) -> LinkUrl:
-    """Parse a link URL; raises :class:`LinkUrlError`."""
+    """Parse a link URL; raises :class:`LinkUrlError` naming the accepted forms."""
     text = url.strip()
     scheme, sep, rest = text.partition(":")
     if not sep:
-        raise LinkUrlError(f"link URL {url!r}: expected SCHEME:..., e.g. udpin:0.0.0.0:14550")
+        raise LinkUrlError(f"link URL {url!r}: expected SCHEME:..., one of {FORMS}")
     rest = rest[2:] if rest.startswith("//") else rest
     scheme = {"udp": "udpin"}.get(scheme, scheme)
-    if scheme in ("udpin", "udpout"):
+    if scheme in ("udpin", "udpout", "tcp", "tcpin"):
         host, sep, port_text = rest.rpartition(":")
         if not sep:
             raise LinkUrlError(f"link URL {url!r}: expected {scheme}:HOST:PORT")
@@ -42,9 +49,10 @@ def parse_url(url: str) -> LinkUrl:
             port = int(port_text)
         except ValueError:
             raise LinkUrlError(f"link URL {url!r}: port {port_text!r} is not a number") from None
-        if not 0 <= port <= 65535 or (scheme == "udpout" and port == 0):
-            raise LinkUrlError(f"link URL {url!r}: port {port} outside [1, 65535]")
-        host = host or ("0.0.0.0" if scheme == "udpin" else "127.0.0.1")
+        if not 0 <= port <= 65535 or (scheme not in _LISTENING and port == 0):
+            raise LinkUrlError(f"link URL {url!r}: port {port} outside "
+                               f"[{0 if scheme in _LISTENING else 1}, 65535]")
+        host = host.strip("[]") or ("0.0.0.0" if scheme in _LISTENING else "127.0.0.1")
         return LinkUrl(scheme, host=host, port=port)
     if scheme == "serial":
         device, sep, baud_text = rest.rpartition(":")
@@ -57,4 +65,4 @@ def parse_url(url: str) -> LinkUrl:
         if baud <= 0:
             raise LinkUrlError(f"link URL {url!r}: baud {baud} must be positive")
         return LinkUrl("serial", device=device, baud=baud)
-    raise LinkUrlError(f"link URL {url!r}: unknown scheme {scheme!r} (udpin, udpout, serial)")
+    raise LinkUrlError(f"link URL {url!r}: unknown scheme {scheme!r}; expected one of {FORMS}")

@@ -90,7 +90,7 @@ def test_urls() -> None:
     assert parse_url("udpin:0.0.0.0:14550").port == 14550
     assert parse_url("udpin://0.0.0.0:14540").scheme == "udpin"
     assert parse_url("serial:/dev/ttyUSB0:57600").baud == 57600
-    for bad in ("tcp:1.2.3.4:5", "udpout:host:0", "udpin:host:x", "serial:/dev/x"):
+    for bad in ("tpc:1.2.3.4:5", "tcp:1.2.3.4:0", "udpout:host:0", "udpin:host:x", "serial:/dev/x"):
         with pytest.raises(LinkUrlError):
             parse_url(bad)
 
@@ -100,7 +100,7 @@ def test_config_errors_name_file_and_key(tmp_path: Path) -> None:
     p.write_text('fleet = "f"\n[radio]\nbaud = -5\n')
     with pytest.raises(ConfigError, match=r"gcs.toml: radio.baud = -5"):
         load_config(p)
-    p.write_text('[[link]]\nurl = "tcp:1:2"\n')
+    p.write_text('[[link]]\nurl = "tpc:1:2"\n')
     with pytest.raises(ConfigError, match=r"link\[0\].url"):
         load_config(p)
     p.write_text('fleet = \n')
