@@ -36,9 +36,15 @@ from .link.transports import Link, UdpLink, is_datagram, open_link
 from .vessel_id import split, vessel_id
 
 log = logging.getLogger("oceano.gcs")
+#: What a person running the GCS is told without ``-v``: the service is up, a vessel found, lost,
+#: forgotten or done with its mission, and a periodic fleet summary (the CLI shows this logger at
+#: INFO, the rest of ``oceano.gcs`` from WARNING; ``-q`` silences it).
+words = logging.getLogger("oceano.gcs.events")
 
 TICK_S = 0.01
 MAVLINK_OUT_PERIOD_S = 0.5
+SUMMARY_PERIOD_S = 30.0  # GCS seconds between the fleet summaries
+FINISHED_CHECK_S = 1.0  # GCS seconds between looks for missions that have finished
 
 
 @dataclass
@@ -51,6 +57,19 @@ class ServiceStats:
     publish_errors: int = 0
     #: Exceptions the loop caught and survived, by where and kind ("tick:KeyError", ...).
     faults: dict[str, int] = field(default_factory=dict)
+
+
+_LEVELS = {"info": logging.INFO, "warning": logging.WARNING, "error": logging.ERROR}
+
+
+@dataclass(frozen=True)
+class _Tally:
+    """The fleet's running totals at one moment (GCS s), for the periodic summary's differences."""
+
+    t_s: float
+    samples: int
+    refused: int
+    acked: int
 
 
 def core_config(cfg: GcsConfig) -> CoreConfig:
@@ -87,7 +106,8 @@ class GcsService:
     """Run with ``await service.run(stop_event)``; ``bus`` is a :class:`gcs.bus.FleetBus` or None."""
 
     def __init__(self, config: GcsConfig, bus: Any = None, clock: Callable[[], float] = time.monotonic,
-                 wall: Callable[[], float] = time.time, time_scale: float = 1.0) -> None:
+                 wall: Callable[[], float] = time.time, time_scale: float = 1.0,
+                 summary_period_s: float = SUMMARY_PERIOD_S) -> None:
         self.config = config
         self.time_scale = time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
         key = None
@@ -125,6 +145,10 @@ class GcsService:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._flush_scheduled = False
         self._boot = clock()
+        self._summary_period_s = summary_period_s
+        self._summary = _Tally(clock(), 0, 0, 0)
+        self._next_finished_check = 0.0
+        self._finished_said: set[tuple[int, int]] = set()  # (vessel, path id) whose end was said
         self.ready = asyncio.Event()
         self.standard_links: dict[str, Any] = {}
         self._standard_tasks: list[asyncio.Task] = []
@@ -138,6 +162,7 @@ class GcsService:
             self.core.path_id_floor(self._store.next_path_id_floor())
             self._execute(self.core.restore(records))
             self._assigned.update(r.vid for r in records if r.path is not None)
+            self._finished_said.update(self._finished_paths())  # said in the run that saw them end
         for i, lc in enumerate(self.config.links):
             name = f"link{i}"
             if lc.kind == "standard":
@@ -258,6 +283,9 @@ class GcsService:
 
     # ------------------------------------------------------------------ actions
     def _execute(self, actions) -> None:
+        # A vessel found, lost or forgotten comes as an Alive or Forget action and its Notice:
+        # those notices are the fleet's news, said without -v.
+        news: set[int] = set()
         for a in actions:
             if isinstance(a, Send):
                 link = self.links.get(a.link)
@@ -266,6 +294,7 @@ class GcsService:
             elif isinstance(a, Publish):
                 self._publish(a)
             elif isinstance(a, Alive):
+                news.add(a.vid)
                 if self.bus is not None:
                     (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.vid)
             elif isinstance(a, Drive):
@@ -275,14 +304,17 @@ class GcsService:
                 ops = self._standard_ops.setdefault(network, {})
                 ops.setdefault(sysid, asyncio.Queue()).put_nowait(StandardOp(a.op, a.arg))
             elif isinstance(a, Forget):
+                news.add(a.vid)
                 self._forget(a.vid)
             elif isinstance(a, Notice):
                 self.stats.notices += 1
-                getattr(log, a.level if a.level in ("info", "warning", "error") else "info")(a.text)
+                to = words if a.vid is not None and a.vid in news else log
+                to.log(_LEVELS.get(a.level, logging.INFO), a.text)
 
     def _forget(self, vid: int) -> None:
         """A vessel gone for the retention time: off the bus and out of the state DB."""
         self._assigned.discard(vid)
+        self._finished_said = {k for k in self._finished_said if k[0] != vid}
         if self.bus is not None:
             try:
                 self.bus.undeclare_alive(vid)
@@ -365,6 +397,60 @@ class GcsService:
             out["bus"] = vars(self.bus.stats())
         return out
 
+    # -------------------------------------------------------------------- words
+    def describe_startup(self) -> str:
+        """The line that says the service is up: where each link listens, Zenoh, MAVLink out."""
+        parts = []
+        for i, lc in enumerate(self.config.links):
+            kind = "stock MAVLink via MAVSDK" if lc.kind == "standard" else "oceano"
+            net = f", network {lc.network}" if lc.network else ""
+            parts.append(f"link{i} {lc.url} ({kind}{net})")
+        z = self.config.zenoh
+        if self.bus is None:
+            parts.append("no Zenoh")
+        elif z.connect:
+            parts.append(f"Zenoh {z.mode} of {', '.join(z.connect)}, fleet {self.config.fleet}")
+        else:
+            parts.append(f"Zenoh {z.mode} on {', '.join(z.listen)}, fleet {self.config.fleet}")
+        out = self.config.mavlink_out_url
+        parts.append(f"MAVLink out {out}" if out else "no MAVLink out")
+        return "GCS up: " + "; ".join(parts)
+
+    def _finished_paths(self) -> set[tuple[int, int]]:
+        return {(v.vid, v.path.path_id) for v in self.core.vessels.values()
+                if v.path is not None and v.path.finished}
+
+    def _say(self, now_s: float) -> None:
+        """Say once that a mission finished, and the fleet summary every summary period."""
+        if now_s >= self._next_finished_check:
+            self._next_finished_check = now_s + FINISHED_CHECK_S
+            for key in sorted(self._finished_paths() - self._finished_said):
+                self._finished_said.add(key)
+                v = self.core.vessels[key[0]]
+                words.info("%s finished its mission (path %d, %d sub-waypoints)", v.name, key[1], v.path.total)
+        if now_s - self._summary.t_s >= self._summary_period_s:
+            tally = self._tally(now_s)
+            words.info("%s", self.describe_summary(self._summary, tally))
+            self._summary = tally
+
+    def _tally(self, now_s: float) -> _Tally:
+        acked = sum(v.path.counters()["windows_acked"] for v in self.core.vessels.values() if v.path is not None)
+        return _Tally(now_s, self.core.stats["samples"], sum(self.core.refused.values()), acked)
+
+    def describe_summary(self, before: _Tally, now: _Tally) -> str:
+        """One line of the fleet since ``before``: vessels heard and lost, samples/s, refusals, acks."""
+        lost = sum(self.core.is_lost(vid) for vid in self.core.vessels)
+        heard = len(self.core.vessels) - lost
+        span_s = max(now.t_s - before.t_s, 1e-9)
+        line = (f"fleet: {heard} vessel{'' if heard == 1 else 's'} heard, {lost} lost; "
+                f"{(now.samples - before.samples) / span_s:.1f} samples/s, "
+                f"{now.refused - before.refused} frames refused, "
+                f"{max(now.acked - before.acked, 0)} uplink windows acked in the last {span_s:.0f} s")
+        faults = sum(self.stats.faults.values())
+        if faults:
+            line += f"; {faults} fault{'' if faults == 1 else 's'} so far (oceano command status)"
+        return line
+
     # --------------------------------------------------------------------- loop
     def _mavlink_out(self, now_s: float) -> None:
         if self._mav_out_link is None or now_s - self._last_mav_out < MAVLINK_OUT_PERIOD_S:
@@ -400,6 +486,8 @@ class GcsService:
         # took ~100 ms with a thousand vessels, a pause every sample then waited for).
         gc.collect()
         gc.freeze()
+        words.info("%s", self.describe_startup())
+        self._summary = self._tally(self.clock())
         self.ready.set()
         try:
             while not stop.is_set():
@@ -407,7 +495,8 @@ class GcsService:
                 # One bad input or one bug never stops the loop: each step is survived and counted.
                 for where, step in (("tick", lambda: self._execute(self.core.tick(now))),
                                     ("mavlink_out", lambda: self._mavlink_out(now)),
-                                    ("persist", lambda: self._persist(now))):
+                                    ("persist", lambda: self._persist(now)),
+                                    ("words", lambda: self._say(now))):
                     try:
                         step()
                     except Exception as exc:

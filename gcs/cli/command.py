@@ -2,7 +2,9 @@
 
 The command is a JSON object ``{"verb": VERB, "vessel": N, KEY: VALUE...}`` sent as a query
 on ``oceano/<fleet>/command``; the GCS answers ``{"ok": true, "result": {...}}`` or
-``{"ok": false, "error": {"type": ..., "message": ...}}``, printed as one JSON line.
+``{"ok": false, "error": {"type": ..., "message": ...}}``. It is printed for a person (``status``
+as a table of vessels, plans and the non-zero counters; every other verb as one line, an error
+reply on stderr), or with ``--json`` as the reply's one JSON line, for scripts.
 ``--arg KEY=VALUE`` values are read as JSON when they parse (``speed_mps=1.5``,
 ``points=[[0,0],[10,5]]``, ``force=true``) and as strings otherwise. Exit status: 0 on an
 ok reply, 1 on an error reply, 2 on a timeout or when the GCS cannot be reached.
@@ -35,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_client_arguments(parser)
     parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
                         help="seconds to wait for the router and then for the reply (default 5)")
+    parser.add_argument("--json", action="store_true", help="print the reply as one JSON line (for scripts)")
 
 
 def parse_args_kv(items: list[str]) -> dict:
@@ -70,5 +73,104 @@ def run(args: argparse.Namespace) -> int:
     except (BusError, ValueError) as exc:  # timeout, unreachable GCS, bad --arg or --cfg
         print(f"oceano command: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps(reply, separators=(",", ":")), flush=True)
+    if args.json:
+        print(json.dumps(reply, separators=(",", ":")), flush=True)
+    elif reply.get("ok"):
+        print(describe_result(args.verb, reply.get("result")), flush=True)
+    else:
+        print(f"oceano command: {describe_error(args.verb, reply.get('error'))}", file=sys.stderr)
     return 0 if reply.get("ok") else 1
+
+
+# ------------------------------------------------------------------ for a person
+def describe_error(verb: str, error: object) -> str:
+    """``hold refused (CommandError): vessel 9 is not known (known: [1, 2])``."""
+    if not isinstance(error, dict):
+        return f"{verb} failed: {error!r}"
+    return f"{verb} refused ({error.get('type', 'error')}): {error.get('message', '')}"
+
+
+def describe_result(verb: str, result: object) -> str:
+    """An ok reply's result for a person: the status table, or one line for the other verbs."""
+    if not isinstance(result, dict):
+        return f"{verb}: ok" + (f" ({result!r})" if result is not None else "")
+    if verb == "status" and isinstance(result.get("vessels"), list):
+        return status_table(result)
+    who = f"vessel {result['vessel']}" if "vessel" in result else verb
+    if "queued" in result and isinstance(result["queued"], list):
+        return f"{who}: {verb} queued for the uplink ({', '.join(map(str, result['queued']))})"
+    if verb == "assign" and "path_id" in result:
+        return f"{who}: path {result['path_id']} assigned, {result.get('points')} sub-waypoints, uplink started"
+    if verb == "set_rates" and "rate_hz" in result:
+        plans = result.get("plan_ids") or {}
+        where = ", ".join(f"network {n}: plan {p}" for n, p in plans.items()) or "no vessels planned yet"
+        return f"link plans now {result['rate_hz']:g} Hz, cycle {result.get('cycle_s', 0):g} s ({where})"
+    fields = ", ".join(f"{k} {_short(v)}" for k, v in result.items() if k != "verb")
+    return f"{who}: ok" + (f" ({fields})" if fields else "")
+
+
+def _short(value: object) -> str:
+    text = value if isinstance(value, str) else repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+_LISTED_APART = ("faults", "tlog", "store", "commands", "command_errors")
+_COLUMNS = ("vessel", "kind", "mode", "armed", "lost", "samples", "last seen", "mission")
+
+
+def status_table(status: dict) -> str:
+    """The ``status`` reply as a person reads it: one row per vessel, one line per network plan,
+    then the counters that are not zero, the refusals and the faults."""
+    rows = [_COLUMNS] + [_vessel_row(v) for v in status["vessels"]]
+    if len(rows) == 1:
+        lines = ["no vessels heard yet"]
+    else:
+        widths = [max(len(r[i]) for r in rows) for i in range(len(_COLUMNS))]
+        lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    lines.append("")
+    plans = status.get("plans") or {}
+    for network, p in plans.items():
+        n = p["vessels"]
+        lines.append(f"network {network}: plan {p['plan_id']}, {n} vessel{'' if n == 1 else 's'}, {p['rate_hz']:g} Hz, "
+                     f"cycle {p['cycle_s']:g} s, {p['utilisation']:.0%} of the channel")
+    if not plans:
+        lines.append("no link plan yet")
+    service = status.get("service") or {}
+    # the service's own tables below; its command counts are the core's again
+    own = {k: v for k, v in service.items() if k not in _LISTED_APART}
+    counters = _nonzero({"": status.get("stats") or {}, **own})
+    lines.append("counters: " + (", ".join(counters) or "all zero"))
+    refused = _nonzero(status.get("refused") or {})
+    lines.append("refused: " + (", ".join(refused) or "none"))
+    faults = _nonzero(service.get("faults") or {})
+    lines.append("faults: " + (", ".join(faults) or "none"))
+    for name in ("tlog", "store"):
+        if isinstance(service.get(name), dict):
+            lines.append(f"{name}: " + (", ".join(_nonzero(service[name])) or "all zero"))
+    return "\n".join(lines)
+
+
+def _vessel_row(v: dict) -> tuple[str, ...]:
+    seen = v.get("last_seen_s")
+    path = v.get("path")
+    if not isinstance(path, dict):
+        mission = "-"
+    elif path.get("finished"):
+        mission = f"path {path['path_id']}: finished ({path['total']} points)"
+    else:
+        mission = f"path {path['path_id']}: point {path['current_index'] + 1}/{path['total']}"
+    return (str(v.get("vessel")), str(v.get("kind") or "-"), str(v.get("mode") or "-"),
+            "yes" if v.get("armed") else "no", "LOST" if v.get("lost") else "no", str(v.get("samples", "")),
+            "never" if seen is None else f"{seen:.1f} s ago", mission)
+
+
+def _nonzero(counters: dict, prefix: str = "") -> list[str]:
+    """``name value`` of every non-zero number in ``counters``, nested tables as ``table.name``."""
+    out = []
+    for key, value in counters.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out += _nonzero(value, f"{name}." if name else "")
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and value:
+            out.append(f"{name} {value:g}" if isinstance(value, float) else f"{name} {value}")
+    return out

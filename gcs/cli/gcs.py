@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 
 COMMAND = "gcs"
 HELP = "run the GCS: fuse the fleet's telemetry, uplink sub-waypoints, publish on Zenoh"
@@ -61,7 +62,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run the GCS clock X times faster than the wall clock (for simulators run with "
                              "--speed X; timeouts, cycles and the lost-vessel silence are in scaled seconds)")
     parser.add_argument("--summary-out", metavar="FILE", help="write a JSON summary at exit")
-    parser.add_argument("-v", "--verbose", action="store_true")
+    talk = parser.add_mutually_exclusive_group()
+    talk.add_argument("-v", "--verbose", action="store_true", help="also the service's detail (links, plans, uplinks)")
+    talk.add_argument("-q", "--quiet", action="store_true",
+                      help="only errors: no startup line, vessel news or fleet summary")
 
 
 def build_config(args: argparse.Namespace):
@@ -146,15 +150,37 @@ def build_config(args: argparse.Namespace):
     return replace(cfg, missions=tuple(missions))
 
 
+class _Words(logging.Formatter):
+    """``HH:MM:SS text`` for what a person is told; the level and the logger's name for the rest."""
+
+    def __init__(self, events: str) -> None:
+        super().__init__("%(asctime)s %(levelname)s %(name)s: %(message)s", "%H:%M:%S")
+        self._events = events
+        self._plain = logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S")
+
+    def format(self, record: logging.LogRecord) -> str:
+        return self._plain.format(record) if record.name == self._events else super().format(record)
+
+
+def setup_logging(verbose: bool = False, quiet: bool = False) -> None:
+    """stderr: the service's news at INFO (see :data:`gcs.service.words`), everything else from
+    WARNING; ``verbose`` shows all of INFO, ``quiet`` only errors."""
+    from gcs.service import words
+
+    handler = logging.StreamHandler()
+    handler.setFormatter(_Words(words.name))
+    logging.basicConfig(level=logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING,
+                        handlers=[handler], force=True)
+    words.setLevel(logging.ERROR if quiet else logging.INFO)
+
+
 def run(args: argparse.Namespace) -> int:
     import asyncio
-    import logging
     import sys
 
     from gcs.errors import GcsError
 
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    setup_logging(verbose=args.verbose, quiet=args.quiet)
     try:
         cfg = build_config(args)
     except GcsError as exc:

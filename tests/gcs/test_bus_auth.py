@@ -72,7 +72,7 @@ def test_command_cli_with_the_console_account_is_refused(secured) -> None:
                           "--timeout", "1.5"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and handled == []
     pw.write_text("op-secret\n")
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", "command", "status", "--fleet", "sec",
+    out = subprocess.run([sys.executable, "-m", "gcs.cli", "command", "status", "--json", "--fleet", "sec",
                           "--connect", f"tcp/127.0.0.1:{port}", "--user", "operator", "--password-file", str(pw)],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and json.loads(out.stdout)["ok"]

@@ -375,9 +375,9 @@ def test_command_cli_exit_codes_follow_the_reply():
     with FleetBus(BusConfig(fleet="t", listen=(endpoint,))) as bus:
         bus.serve_commands(handler)
         base = ("--connect", endpoint, "--fleet", "t")
-        ok = subprocess.run(_oceano("command", "hold", "--sysid", "2", "--arg", "speed_mps=1.5",
+        ok = subprocess.run(_oceano("command", "hold", "--json", "--sysid", "2", "--arg", "speed_mps=1.5",
                                     *base), capture_output=True, text=True, timeout=WAIT_S)
-        failed = subprocess.run(_oceano("command", "hold", "--sysid", "9", "--arg", "fail=true", *base),
+        failed = subprocess.run(_oceano("command", "hold", "--json", "--sysid", "9", "--arg", "fail=true", *base),
                                 capture_output=True, text=True, timeout=WAIT_S)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout) == {"ok": True, "result": {"verb": "hold", "sysid": 2,
