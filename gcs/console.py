@@ -30,7 +30,7 @@ from gcs.bus.payloads import SCHEMAS
 _COLUMNS = (
     # (title, width); numbers right-aligned, text left-aligned.
     ("vessel", 6), ("kind", 8), ("x_m", 9), ("y_m", 9), ("lat_deg", 11), ("lon_deg", 12),
-    ("spd_m/s", 7), ("hdg_deg", 7), ("sig_m", 6), ("loss_%", 6), ("mission", 13),
+    ("spd_m/s", 7), ("hdg_compass°", 12), ("sig_m", 6), ("loss_%", 6), ("mission", 13),
     ("seen_s", 7), ("status", 6),
 )
 _LEFT = {"kind", "status", "mission"}
@@ -61,7 +61,12 @@ def _num(payload: dict | None, *names: str) -> float | None:
 
 
 def compass_deg(heading_rad: float) -> float:
-    """ENU yaw (rad, CCW from east) → compass heading (deg, clockwise from north, [0, 360))."""
+    """ENU yaw (rad, CCW from east) → compass heading (deg, clockwise from north, [0, 360)).
+
+    Every surface a person reads (this console, :mod:`simulator.plots`) shows the heading as a
+    compass heading labelled ``hdg (compass)°``; the payloads and the dialect carry ENU yaw in
+    radians (``heading_rad``), converted here at the edge.
+    """
     deg = (90.0 - math.degrees(heading_rad)) % 360.0
     return 0.0 if deg >= 359.95 else deg
 
@@ -279,7 +284,7 @@ class FleetView:
 
         lines = [
             f"oceano fleet {self.fleet!r}: {len(self.vessels)} vessel(s); "
-            "x/y local ENU (m); hdg compass (deg, 0 = north, clockwise)",
+            "x/y local ENU (m); hdg (compass)° 0 = north, clockwise (payloads: ENU yaw rad)",
             line(tuple(title for title, _ in _COLUMNS)),
         ]
         lines += [line(self.row(self.vessels[k], now_s)) for k in sorted(self.vessels)]

@@ -14,6 +14,10 @@ import numpy as np
 
 from planner.path import PlannedPath
 
+#: What the letter of a turn's key point (``A5`` .. ``E5``: letter, waypoint index) marks.
+_KEY_POINT_MEANING = {"A": "clothoid entry (straight ends)", "B": "arc entry (clothoid ends)",
+                      "C": "arc middle", "D": "arc exit (clothoid starts)", "E": "clothoid exit (straight starts)"}
+
 
 def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "") -> None:
     """Render ``path`` (and optional local-frame shapely ``geofence``) to an image file."""
@@ -21,6 +25,7 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
 
     fig = plt.figure(figsize=(12, 8), layout="constrained")
     grid = fig.add_gridspec(2, 2, height_ratios=[2.2, 1], width_ratios=[1.6, 1])
@@ -34,7 +39,7 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
         if geofence is not None:
             for g in getattr(geofence, "geoms", [geofence]):
                 xs, ys = g.exterior.xy
-                ax.fill(xs, ys, color="#cfe6f7", zorder=0, label="water (geofence)" if ax is ax_map else None)
+                ax.fill(xs, ys, color="#e3f0fa", zorder=0, label="water (geofence)" if ax is ax_map else None)
                 for hole in g.interiors:
                     hx, hy = hole.xy
                     ax.fill(hx, hy, color="white", zorder=0)
@@ -49,21 +54,14 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
         ax.set_xlabel("x east (m)")
         ax.set_ylabel("y north (m)")
     if turns:
-        ax_map.plot([], [], "o", color="C1", ms=3.5, label="key points")
+        ax_map.plot([], [], "o", color="C1", ms=3.5, label="turn key points A-E (see detail)")
     if any(t.speed_lowered for t in turns):
         ax_map.plot([], [], "o", color="C3", ms=3.5, label="key points (lowered speed)")
-    pad = 0.08 * max(np.ptp(path.x_m), np.ptp(path.y_m), 10.0)
-    lo = np.array([path.x_m.min() - pad, path.y_m.min() - pad])
-    hi = np.array([path.x_m.max() + pad, path.y_m.max() + pad])
-    if geofence is not None:
-        # Show the shore around the path, but not kilometres of fjord.
-        reach = 600.0 + 2.0 * pad
-        fx0, fy0, fx1, fy1 = geofence.bounds
-        lo = np.minimum(lo, np.maximum([fx0, fy0], lo - reach))
-        hi = np.maximum(hi, np.minimum([fx1, fy1], hi + reach))
-    ax_map.set_xlim(lo[0], hi[0])
-    ax_map.set_ylim(lo[1], hi[1])
-    ax_map.legend(loc="best", fontsize=8)
+    # Tight to the path: the geofence is context, not the subject.
+    pad = 0.06 * max(np.ptp(path.x_m), np.ptp(path.y_m), 10.0)
+    ax_map.set_xlim(path.x_m.min() - pad, path.x_m.max() + pad)
+    ax_map.set_ylim(path.y_m.min() - pad, path.y_m.max() + pad)
+    ax_map.legend(loc="best", fontsize=8, framealpha=0.9)
     ax_map.set_title(title or f"planned path, {path.length_m:.0f} m, {len(path)} sub-waypoints")
     if turns:
         t = max(turns, key=lambda t: abs(t.deflection_rad))
@@ -76,8 +74,15 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
         cx, cy = 0.5 * (allxy.min(axis=0) + allxy.max(axis=0))
         ax_turn.set_xlim(cx - half, cx + half)
         ax_turn.set_ylim(cy - half, cy + half)
-        ax_turn.set_title(f"turn at waypoint {t.waypoint_index}: {np.degrees(t.deflection_rad):.0f}°, "
-                          f"{t.kind}")
+        ax_map.add_patch(Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False, ec="C3", lw=1.0,
+                                   zorder=5))
+        ax_map.annotate("detail →", (cx + half, cy + half), color="C3", fontsize=8,
+                        textcoords="offset points", xytext=(2, 2))
+        ax_turn.set_title(f"detail (red box): turn at waypoint {t.waypoint_index}, "
+                          f"{np.degrees(t.deflection_rad):.0f}°, {t.kind}", fontsize=10)
+        key = "\n".join(f"{name} = {_KEY_POINT_MEANING.get(name[:1], name)}" for name in t.key_points)
+        ax_turn.text(0.02, 0.98, "key points:\n" + key, transform=ax_turn.transAxes, fontsize=8, va="top",
+                     ha="left", bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
     ax_prof.plot(path.s_m, path.curvature_1pm, color="C0", label="curvature (1/m)")
     ax_prof.axhline(path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8)
     ax_prof.axhline(-path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8, label="±κ_max at cruise")
@@ -90,5 +95,5 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
     lines = ax_prof.get_legend_handles_labels()
     lines2 = ax_speed.get_legend_handles_labels()
     ax_prof.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
-    fig.savefig(file, dpi=110)
+    fig.savefig(file, dpi=90)
     plt.close(fig)

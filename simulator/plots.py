@@ -75,14 +75,22 @@ def plot_tracking(log: Any, path: Any, out_dir: str | Path) -> list[Path]:
     fig = Figure(figsize=(9, 3.5))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    # Unwrap both the same way so a crossing of ±180° does not draw a vertical line.
+    # Shown as a compass heading (0 = north, clockwise), as on the console; the log holds ENU
+    # yaw. Unwrap both the same way, then break the line where it wraps past 0°/360°.
     ref = np.unwrap(_get(log, "heading_ref_rad"))
     true = _get(log, "heading_rad")
     true = ref + np.angle(np.exp(1j * (true - ref)))
-    ax.plot(t, np.degrees(ref), "--", color="C1", label="reference")
-    ax.plot(t, np.degrees(true), "-", color="C0", lw=1, label="true heading")
+
+    def compass(yaw: np.ndarray) -> np.ndarray:
+        deg = np.mod(90.0 - np.degrees(yaw), 360.0)
+        deg[1:][np.abs(np.diff(deg)) > 180.0] = np.nan
+        return deg
+
+    ax.plot(t, compass(ref), "--", color="C1", label="reference")
+    ax.plot(t, compass(true), "-", color="C0", lw=1, label="true heading")
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("heading, ENU (deg)")
+    ax.set_ylabel("hdg (compass)° (0 = north, clockwise)")
+    ax.set_ylim(0, 360)
     ax.grid(True, lw=0.3)
     ax.legend(loc="best")
     ax.set_title("Heading tracking")

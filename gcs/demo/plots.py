@@ -25,22 +25,41 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
 
     states, truth, gnss = load_run(cfg)
     files = []
-    fig, ax = plt.subplots(figsize=(8, 7))
     paths = load_paths(cfg.out / "states.jsonl")
+    xs, ys = [], []
+    fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
     for i, sysid in enumerate(cfg.sysids):
-        if sysid in paths:
-            ax.plot(paths[sysid]["x_m"], paths[sysid]["y_m"], "k--", lw=0.8, label="planned path" if i == 0 else None)
-        if sysid in truth:
-            ax.plot(truth[sysid]["x_m"], truth[sysid]["y_m"], lw=1.2, label=f"boat {sysid} truth")
-        if sysid in states:
-            ax.plot(states[sysid]["x_m"], states[sysid]["y_m"], ".", ms=1.5, label=f"boat {sysid} fused")
-    ax.set_aspect("equal")
+        colour = f"C{i % 10}"
+        if sysid in paths:  # the whole plan, under everything: grey, dashed
+            ax.plot(paths[sysid]["x_m"], paths[sysid]["y_m"], "--", color="0.45", lw=1.0, zorder=1,
+                    label="planned path" if i == 0 else None)
+            xs.append(paths[sysid]["x_m"]), ys.append(paths[sysid]["y_m"])
+        if sysid in states:  # estimate: small hollow markers, thinned so the truth shows through
+            st = states[sysid]
+            step = max(1, len(st["x_m"]) // 120)
+            ax.plot(st["x_m"][::step], st["y_m"][::step], "o", ms=3.5, mfc="none", mew=0.6, color=colour,
+                    alpha=0.8, zorder=2, label=f"boat {sysid}: fused estimate (markers)")
+            xs.append(st["x_m"]), ys.append(st["y_m"])
+        if sysid in truth:  # truth: a solid line on top
+            ax.plot(truth[sysid]["x_m"], truth[sysid]["y_m"], "-", color=colour, lw=1.6, zorder=3,
+                    label=f"boat {sysid}: true track (line)")
+            xs.append(truth[sysid]["x_m"]), ys.append(truth[sysid]["y_m"])
+    if xs:  # tight to the data: the plan and the tracks, not the whole geofence
+        x, y = np.concatenate(xs), np.concatenate(ys)
+        pad = 0.05 * max(np.ptp(x), np.ptp(y), 20.0)
+        ax.set_xlim(x.min() - pad, x.max() + pad)
+        ax.set_ylim(y.min() - pad, y.max() + pad)
+        # The figure's shape follows the data's, so equal axes leave no empty bands.
+        ratio = (np.ptp(y) + 2 * pad) / (np.ptp(x) + 2 * pad)
+        fig.set_size_inches(9, float(np.clip(9 * ratio + 1.0, 3.5, 9)))
+    ax.set_aspect("equal", adjustable="box")
+    ax.grid(True, lw=0.3, color="0.85")
     ax.set_xlabel("east x (m)")
     ax.set_ylabel("north y (m)")
-    ax.set_title("Limfjord demo: tracks (local ENU)")
-    ax.legend(fontsize=7)
+    ax.set_title(f"Limfjord demo: tracks of {len(cfg.sysids)} boats, local ENU frame")
+    ax.legend(fontsize=7, loc="best", framealpha=0.9)
     files.append(cfg.out / "tracks.png")
-    fig.savefig(files[-1], dpi=120)
+    fig.savefig(files[-1], dpi=100)
     plt.close(fig)
 
     n = len(cfg.sysids)
