@@ -56,6 +56,9 @@ def test_cheap_datagrams_are_all_taken_in_one_wake_up() -> None:
     async def main():
         got: list[bytes] = []
         link = await open_link("udpin:127.0.0.1:0", lambda d, a: got.append(d))
+        # What is tested is that no count caps a wake-up; the time budget is set out of reach so
+        # that a loaded machine (CI's two cores) cannot make it the reason for stopping.
+        link.BUDGET_S = 60.0
         peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         peer.bind(("127.0.0.1", 0))
         for k in range(1000):  # more than the old 256-per-wake-up cap
