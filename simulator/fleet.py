@@ -28,6 +28,7 @@ from simulator.errors import SimulatorParameterError
 from simulator.guidance import GuidanceParams
 from simulator.sensors import SensorParams
 from simulator.vehicle import BoatState, VehicleConfig, VehicleCore
+from simulator.vehicle.state import Following
 
 
 class SimFleet:
@@ -195,6 +196,22 @@ class SimFleet:
         return files
 
 
+def mission_complete(core: VehicleCore) -> bool:
+    """Whether the boat has come to the end of what it was sent to do.
+
+    A boat flies either a standard mission (its last item reached: the MISSION_CURRENT flag
+    ``core.mission_complete``) or an oceano path from the GCS. The latter never sets that flag:
+    the path is the GCS's, and the boat only knows it holds the last window
+    (``WINDOW_LAST``) and how far along it is. It counts as complete by the test the GCS makes
+    of the boat's PATH_ACK (:attr:`gcs.uplink.PathUplink.finished`): the last window is held
+    and the boat is on its final leg, so both ends of the link agree on it.
+    """
+    if core.active is Following.PATH:
+        prog = core.helm.follower.progress
+        return core.helm.path_last and prog.last_index >= 0 and prog.current_index >= prog.last_index
+    return bool(core.mission_complete)
+
+
 class BoatLink(Protocol):
     """An opened link as :func:`drive` needs it."""
 
@@ -248,4 +265,4 @@ async def drive(sim: SimFleet, links: Sequence[BoatLink], clock: PacedClock, sto
             pass
 
 
-__all__ = ["BoatLink", "SimFleet", "drive"]
+__all__ = ["BoatLink", "SimFleet", "drive", "mission_complete"]

@@ -1,4 +1,11 @@
-"""``oceano demo``: README's main job: the GCS, a simulated fleet behind the radio, consoles."""
+"""``oceano demo``: README's main job: the GCS, a simulated fleet behind the radio, consoles.
+
+On a terminal the run shows the live console table with progress bars under it (simulated time,
+each boat's mission; drawn with rich); otherwise (piped, in CI) one line every 10 simulated
+seconds. Ctrl-C stops the fleet and still writes the summary and the plots of what ran; a second
+Ctrl-C aborts. The run ends with a few lines per boat, the link and the consoles, and the files
+it wrote; ``--json`` prints the whole summary as JSON instead.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +13,9 @@ import argparse
 
 COMMAND = "demo"
 HELP = "run the GCS with simulated boats behind a 9.6 kbps lossy radio and a console, on the Limfjord mission"
+
+#: Without a terminal, a progress line every this many simulated seconds.
+PROGRESS_EVERY_S = 10.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,15 +28,122 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=float, default=5.0, metavar="X",
                         help="simulated time runs X times faster than the wall clock (default 5)")
     parser.add_argument("--out", default="demo-out", metavar="DIR", help="summary.json, plots, logs (default demo-out)")
+    parser.add_argument("--summary-out", default=None, metavar="FILE",
+                        help="where the summary (JSON) goes (default DIR/summary.json)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON instead of the text lines")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--consoles", type=int, default=1, help="recording consoles (JSON lines in DIR)")
     parser.add_argument("--no-table", action="store_true", help="no live console table on this terminal")
     parser.add_argument("--zenoh-port", type=int, default=7447, help="embedded router port (default 7447)")
 
 
+class _Lines:
+    """Progress without a terminal: a line every :data:`PROGRESS_EVERY_S` simulated seconds."""
+
+    def __init__(self) -> None:
+        self._next_s = 0.0
+
+    def __enter__(self) -> _Lines:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def log(self, message: str) -> None:
+        print(f"oceano demo: {message}", flush=True)
+
+    def update(self, p) -> None:
+        if not p.boats or p.simulated_s < self._next_s:
+            return
+        self._next_s = (p.simulated_s // PROGRESS_EVERY_S + 1) * PROGRESS_EVERY_S
+        boats = ", ".join(f"boat {b.sysid} {'done' if b.finished else f'{b.fraction:.0%}'}" for b in p.boats)
+        print(f"oceano demo: {p.simulated_s:4.0f} of at most {p.duration_s:g} simulated s; {boats}", flush=True)
+
+
+class _Bars:
+    """Progress on a terminal: the console table (when there is one) over rich progress bars."""
+
+    def __init__(self) -> None:
+        from rich.console import Group
+        from rich.live import Live
+        from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn
+        from rich.text import Text
+
+        self._group, self._text = Group, Text
+        self.bars = Progress(TextColumn("{task.description:>14}"), BarColumn(), TaskProgressColumn(),
+                             TextColumn("{task.fields[note]}"))
+        self.live = Live(self.bars, refresh_per_second=4, transient=False)
+        self.tasks: dict[object, int] = {}
+
+    def __enter__(self) -> _Bars:
+        self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.live.__exit__(*exc)
+
+    def log(self, message: str) -> None:
+        self.live.console.print(f"oceano demo: {message}", markup=False, highlight=False)
+
+    def _task(self, key: object, description: str, total: float) -> int:
+        if key not in self.tasks:
+            self.tasks[key] = self.bars.add_task(description, total=total, note="")
+        return self.tasks[key]
+
+    def update(self, p) -> None:
+        t = self._task("time", "simulated s", p.duration_s)
+        self.bars.update(t, completed=min(p.simulated_s, p.duration_s),
+                         note=f"{p.simulated_s:.0f} of at most {p.duration_s:g} s")
+        for sysid in range(1, p.n_boats + 1):  # in order, whichever is heard first
+            self._task(sysid, f"boat {sysid}", 1.0)
+        for b in p.boats:
+            self.bars.update(self._task(b.sysid, f"boat {b.sysid}", 1.0), completed=b.fraction,
+                             note="done" if b.finished else "")
+        if p.table:
+            self.live.update(self._group(self._text(p.table), self.bars))
+
+
+def describe(summary: dict) -> list[str]:
+    """The end of a run for a person: a line per boat, the link, the consoles, the time."""
+    lines = []
+    for sysid, b in summary["boats"].items():
+        words = ["mission done" if b.get("finished") else
+                 f"mission not done ({(b.get('mission_progress') or 0):.0%})"]
+        if "cross_track_rms_m" in b:
+            words.append(f"cross-track RMS {b['cross_track_rms_m']:.2f} m")
+        if "fused_rmse_m" in b:
+            words.append(f"position error (RMS) fused {b['fused_rmse_m']:.2f} m"
+                         + (f", raw GNSS {b['gnss_rmse_m']:.2f} m" if "gnss_rmse_m" in b else ""))
+        if "frames_out" in b.get("boat", {}):
+            words.append(f"{b['boat']['frames_out']} frames sent")
+        lines.append(f"boat {sysid} ({b.get('kind')}): " + ", ".join(words))
+    for name in ("link", "link_std"):
+        link = summary.get(name)
+        if link and "throughput_bytes_per_s" in link:
+            lines.append(f"{'radio' if name == 'link' else 'standard boats radio'}: "
+                         f"{link['throughput_bytes_per_s']:.0f} of {link['capacity_bytes_per_s']:.0f} B/s "
+                         f"({link['baud']} baud), {link.get('utilisation', 0):.0%} busy; frames "
+                         f"{link['delivered']} delivered, {link['dropped_random']} lost at random, "
+                         f"{link['collisions']} collided")
+    published = summary.get("published_states", {})
+    if summary.get("consoles") and published:
+        shares = [min((counts.get(f"oceano/demo/vessel/{s}/state", 0) / n) for s, n in published.items() if n)
+                  for counts in summary["consoles"].values()]
+        lines.append(f"consoles: {len(shares)} recording, each received at least "
+                     f"{min(shares, default=0):.0%} of the states the GCS published")
+    ended = {"finished": "every boat finished", "time": "time ran out",
+             "interrupted": "interrupted"}.get(summary.get("ended"), summary.get("ended"))
+    speed = summary["config"]["speed"]
+    lines.append(f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} wall s "
+                 f"(x{speed:g}): {ended}")
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
     import json
+    import signal
     import sys
+    import threading
     from pathlib import Path
 
     from gcs.demo import DemoConfig, DemoError, run_demo
@@ -34,21 +151,43 @@ def run(args: argparse.Namespace) -> int:
     if args.standard_boats < 0:
         print("oceano demo: --standard-boats >= 0 please", file=sys.stderr)
         return 2
-    if args.boats < 1 or args.speed <= 0 or not 0 <= args.loss < 1:
-        print("oceano demo: --boats >= 1, --speed > 0 and --loss in [0, 1) please", file=sys.stderr)
+    if args.boats < 1 or args.speed <= 0 or not 0 <= args.loss < 1 or not args.duration > 0:
+        print("oceano demo: --boats >= 1, --speed > 0, --duration > 0 and --loss in [0, 1) please", file=sys.stderr)
         return 2
+    tty = sys.stdout.isatty()
     cfg = DemoConfig(boats=args.boats, loss=args.loss, speed=args.speed, duration_s=args.duration,
-                     out=Path(args.out), seed=args.seed, standard_boats=args.standard_boats, consoles=args.consoles,
-                     table_console=not args.no_table and sys.stdout.isatty(), zenoh_port=args.zenoh_port)
+                     out=Path(args.out), summary_out=Path(args.summary_out) if args.summary_out else None,
+                     seed=args.seed, standard_boats=args.standard_boats, consoles=args.consoles,
+                     table_console=not args.no_table and tty, zenoh_port=args.zenoh_port)
+    stop = threading.Event()
+
+    def on_sigint(signum, frame) -> None:
+        stop.set()  # the first: stop the fleet and write what ran
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # the second: abort
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    show = _Bars() if tty and not args.json else _Lines()
     try:
-        summary = run_demo(cfg, log=lambda m: print(f"oceano demo: {m}", flush=True))
+        with show:
+            show.log(f"{cfg.boats + cfg.standard_boats} boats on the Limfjord mission, x{cfg.speed:g} the wall "
+                     f"clock, at most {cfg.duration_s:g} simulated s; output in {cfg.out}/ (Ctrl-C: stop and "
+                     "write the summary)")
+            summary = run_demo(cfg, log=show.log, on_progress=show.update, stop=stop)
     except DemoError as exc:
         print(f"oceano demo: {exc}", file=sys.stderr)
         return 1
-    for sysid, b in summary["boats"].items():
-        print(f"boat {sysid} ({b.get('kind')}): finished={b.get('finished')} fused RMSE={b.get('fused_rmse_m', float('nan')):.2f} m "
-              f"GNSS RMSE={b.get('gnss_rmse_m', float('nan')):.2f} m "
-              f"cross-track RMS={b.get('cross_track_rms_m', float('nan')):.2f} m")
-    print(f"summary: {Path(args.out) / 'summary.json'}")
-    print(json.dumps({k: v for k, v in summary.items() if k in ("published_states", "consoles")}))
+    except KeyboardInterrupt:
+        print("oceano demo: aborted; every process killed, nothing written", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    wrote = [str(cfg.summary_path), *summary.get("plots", [])]
+    if args.json:
+        print(json.dumps(summary))
+        print(f"oceano demo: wrote {', '.join(wrote)}", file=sys.stderr)
+    else:
+        print("\n".join(describe(summary)))
+        print(f"wrote {', '.join(wrote)}")
+    if summary.get("ended") == "interrupted":
+        return 130
     return 0 if all(b.get("finished") for b in summary["boats"].values()) else 1

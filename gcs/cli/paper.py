@@ -131,6 +131,9 @@ def _fig4_run(args: argparse.Namespace) -> int:
     else:
         for case in _CASES:
             print(f"{case:15s} rmse_m={rmse[case]:.4f}")
+    if args.out:
+        # With --json stdout stays one JSON object (which names the file too).
+        print(f"wrote {args.out}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
 

@@ -8,6 +8,9 @@ listen on ``PORT + k``; ``--gcs serial:DEVICE:BAUD`` puts all boats on one seria
 ``--duration`` counts simulated seconds. At exit ``--plot DIR`` draws each boat's track,
 speed and heading into ``DIR/boat<sysid>/`` and ``--truth-out FILE`` writes each boat's true
 track (``.npz``, or JSON lines for ``.jsonl``; see :meth:`simulator.fleet.SimFleet.truth_arrays`).
+The run ends with a few lines per boat (mission done, cross-track RMS from its path, frames)
+and the files it wrote; the counters as JSON go to ``--summary-out FILE``, or, with ``--json``,
+to stdout as its last line (for scripts).
 
 All times are simulated seconds (the boat's 1 Hz heartbeat, sample rates, airtime at
 ``--baud``, the link plan's cycle and slot, ``--gcs-timeout``), which suits a GCS that runs
@@ -74,6 +77,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default 10; 'none': no bound)")
     parser.add_argument("--signing-window", type=float, default=None, metavar="S",
                         help="a new signed stream may start at most S wall seconds in the past (default 10)")
+    parser.add_argument("--summary-out", default=None, metavar="FILE",
+                        help="write the exit counters (per boat: frames, rejections, mission_complete) as JSON")
+    parser.add_argument("--json", action="store_true",
+                        help="print the exit counters as one JSON line on stdout instead of the text summary")
 
 
 _NO_BOUND = "none"
@@ -196,12 +203,54 @@ def run(args: argparse.Namespace) -> int:
         return 1
     except KeyboardInterrupt:
         pass
+    wrote = []
     if args.truth_out:
-        sim.write_truth(args.truth_out)
+        wrote.append(sim.write_truth(args.truth_out))
     if args.plot:
-        sim.plot(args.plot)
-    summary = {"t_s": round(sim.t_s, 3),
-               "boats": [{"sysid": c.sysid, **c.stats, "mission_complete": c.mission_complete}
-                         for c in sim.cores]}
-    print(json.dumps(summary))
+        wrote += sim.plot(args.plot)
+    summary = exit_summary(sim)
+    if args.summary_out:
+        from pathlib import Path
+
+        Path(args.summary_out).write_text(json.dumps(summary, indent=2) + "\n")
+        wrote.append(args.summary_out)
+    if args.json:
+        if wrote:
+            print(f"oceano sim: wrote {', '.join(map(str, wrote))}", file=sys.stderr)
+        print(json.dumps(summary))
+    else:
+        print(describe(summary, sim))
+        if wrote:
+            print(f"wrote {', '.join(map(str, wrote))}")
     return 0
+
+
+def exit_summary(sim) -> dict:
+    """The exit counters: the simulated time run and, per boat, its core's counters and whether
+    its mission is done (:func:`simulator.fleet.mission_complete`, the GCS's test)."""
+    from simulator.fleet import mission_complete
+
+    return {"t_s": round(sim.t_s, 3),
+            "boats": [{"sysid": c.sysid, **c.stats, "mission_complete": mission_complete(c)} for c in sim.cores]}
+
+
+def describe(summary: dict, sim) -> str:
+    """The exit summary for a person: one line for the run, one per boat."""
+    import numpy as np
+
+    from simulator.paths import cross_track_error
+
+    lines = [f"oceano sim: {len(summary['boats'])} boat(s), {summary['t_s']:.0f} simulated s"]
+    for i, (core, b) in enumerate(zip(sim.cores, summary["boats"])):
+        ref, log = core.reference_xy, sim.fleet.log
+        xte = ""
+        if log is not None and len(ref) >= 2:
+            tr = sim.truth(i)
+            err = cross_track_error(tr.x_m, tr.y_m, ref[:, 0], ref[:, 1])
+            if err.size:
+                xte = f", cross-track RMS {float(np.sqrt(np.mean(err ** 2))):.2f} m"
+        rejected = sum(v for k, v in b.items() if k.startswith("rejected_"))
+        lines.append(f"  boat {b['sysid']}: mission {'done' if b['mission_complete'] else 'not done'}{xte}, "
+                     f"frames {b['frames_out']} out / {b['frames_in']} in"
+                     + (f", {rejected} refused" if rejected else ""))
+    return "\n".join(lines)

@@ -4,7 +4,10 @@ Reads the output folder of :func:`gcs.demo.run_demo` (``states.jsonl``, ``truth.
 GCS's tlog, the link and console logs) and makes the summary: per boat the fused position
 RMSE against truth and against raw GNSS, the cross-track error of the true track from the
 planned path (:func:`simulator.paths.cross_track_error`), mission progress, and the link
-statistics. Pure reading and arithmetic: no process is started here.
+statistics. Every time and rate in the summary is in simulated seconds: the relays run on the
+wall clock at ``speed`` times the baud, so their figures are converted back
+(:func:`link_in_simulated_s`) and stand next to the real radio's capacity (960 B/s at 9600
+baud). Pure reading and arithmetic: no process is started here.
 """
 
 from __future__ import annotations
@@ -119,10 +122,58 @@ def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
     return out
 
 
-def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
+#: Relay figures that are durations (wall s → simulated s: times the speed-up) and rates (divided by it).
+_LINK_DURATIONS = ("elapsed_s", "airtime_s", "busy_s")
+_LINK_RATES = ("throughput_bytes_per_s", "capacity_bytes_per_s")
+
+
+def link_in_simulated_s(report: dict, speed: float) -> dict:
+    """A relay's statistics (``oceano link --stats-json``, run at ``speed`` times the baud on the
+    wall clock) in simulated seconds: durations times ``speed``, rates divided by it. Counters
+    and the utilisation (a ratio) are unchanged; ``baud`` is the radio's real one."""
+    out = dict(report)
+    for key in _LINK_DURATIONS:
+        if isinstance(out.get(key), (int, float)):
+            out[key] = out[key] * speed
+    for key in _LINK_RATES:
+        if isinstance(out.get(key), (int, float)):
+            out[key] = out[key] / speed
+    if isinstance(out.get("capacity_bytes_per_s"), (int, float)):
+        out["baud"] = round(out["capacity_bytes_per_s"] * 10)  # 8N1: ten bits a byte
+    out["clock"] = "simulated"
+    return out
+
+
+def _read_json(path: Path) -> dict | None:
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+
+
+def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finished",
+              wall_s: float | None = None) -> dict:
+    """The summary of a run in ``cfg.out``.
+
+    ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``); ``simulated_s``
+    is the simulated time the boats actually ran (the longest true track), ``duration_s`` the limit.
+    """
     out: dict = {"boats": {}, "config": {"boats": cfg.boats, "standard_boats": cfg.standard_boats, "loss": cfg.loss,
-                                         "speed": cfg.speed, "seed": cfg.seed}}
+                                         "speed": cfg.speed, "seed": cfg.seed, "duration_s": cfg.duration_s}}
     states, truth, gnss = load_run(cfg)
+    # The truth is written when the boats stop; without it, the GCS's states tell nearly as much.
+    ran = ([float(tr["t_s"][-1]) for tr in truth.values() if len(tr["t_s"])]
+           or [float(s["t_s"][-1]) for s in states.values() if len(s["t_s"])])
+    out["ended"] = ended
+    out["simulated_s"] = round(max(ran, default=0.0), 1)
+    if wall_s is not None:
+        out["wall_s"] = round(wall_s, 1)
+    sim_boats = {}
+    for name in ("sim_summary.json", "sim_std_summary.json"):
+        sim = _read_json(cfg.out / name) or {}
+        sim_boats.update({b["sysid"]: b for b in sim.get("boats", []) if "sysid" in b})
     reported = load_standard_samples(cfg.out / "states.jsonl", SCHEMA_SAMPLE)
     paths = load_paths(cfg.out / "states.jsonl")
     gcs_summary = {}
@@ -136,6 +187,9 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
                    "kind": "standard" if sysid > cfg.boats else "oceano"}
         if sysid in gcs_summary and "uplink" in gcs_summary[sysid]:
             b["uplink"] = gcs_summary[sysid]["uplink"]
+        if sysid in sim_boats:
+            sb = sim_boats[sysid]
+            b["boat"] = {k: sb[k] for k in ("mission_complete", "frames_out", "frames_in") if k in sb}
         s, tr = states.get(sysid), truth.get(sysid)
         if s is not None:
             mission = s["last"].get("mission", {})
@@ -153,13 +207,13 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool]) -> dict:
                 b["cross_track_rms_m"] = _rmse(xte)
                 b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
         out["boats"][str(sysid)] = b
-    for name in ("link.json", "link_std.json", "gcs_summary.json"):
-        p = cfg.out / name
-        if p.exists():
-            try:
-                out[name.removesuffix(".json")] = json.loads(p.read_text())
-            except json.JSONDecodeError:
-                pass
+    for name in ("link.json", "link_std.json"):
+        report = _read_json(cfg.out / name)
+        if report is not None:
+            out[name.removesuffix(".json")] = link_in_simulated_s(report, cfg.speed)
+    gcs = _read_json(cfg.out / "gcs_summary.json")
+    if gcs is not None:
+        out["gcs_summary"] = gcs
     consoles = {}
     for k in range(cfg.consoles):
         p = cfg.out / f"console{k + 1}.log"

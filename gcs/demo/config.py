@@ -13,6 +13,7 @@ class DemoConfig:
     speed: float = 5.0
     duration_s: float = 900.0  # simulated seconds at most
     out: Path = Path("demo-out")
+    summary_out: Path | None = None  # where summary.json goes; None: out/summary.json
     seed: int = 1
     consoles: int = 1  # recording consoles (JSON lines to files)
     table_console: bool = False  # a live table on this terminal
@@ -23,6 +24,10 @@ class DemoConfig:
     spacing_m: float = 2.0
     offsets_m: tuple[tuple[float, float], ...] = field(default=())
     standard_boats: int = 0  # stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK
+
+    @property
+    def summary_path(self) -> Path:
+        return self.out / "summary.json" if self.summary_out is None else self.summary_out
 
     @property
     def sysids(self) -> list[int]:

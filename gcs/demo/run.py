@@ -19,7 +19,13 @@ mission uploads through MAVSDK never got through.
 
 Everything runs on one clock scale: with ``--speed X`` the boats, the GCS and the radio all run
 X times faster than the wall clock (the radio's baud rate is scaled with them), so airtime,
-slots and timeouts keep their meaning in simulated seconds.
+slots and timeouts keep their meaning in simulated seconds; ``duration_s`` is simulated too:
+the boats are given it (``oceano sim --duration``) and stop on their own clock, which ends the run.
+
+While it runs, :func:`run_demo` hands a :class:`Progress` to its caller every half wall second
+(the CLI draws it); setting the ``stop`` event it is given (the CLI's Ctrl-C) ends the run as
+running out of time does: the fleet is stopped, then the summary and the plots are written of
+what ran. A KeyboardInterrupt instead (the second Ctrl-C) kills the processes and writes nothing.
 """
 
 from __future__ import annotations
@@ -30,7 +36,10 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.bus.payloads import SCHEMA_STATE
@@ -81,17 +90,47 @@ def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, 
     return path
 
 
+@dataclass(frozen=True)
+class BoatProgress:
+    """One boat's mission as the GCS last published it."""
+
+    sysid: int
+    fraction: float  # of the path's sub-waypoints passed, 0..1
+    finished: bool
+
+
+@dataclass(frozen=True)
+class Progress:
+    """How far a demo run has got: the boats' clock, the limit, each boat's mission."""
+
+    simulated_s: float  # the boats' time (the latest fused state's), simulated seconds
+    duration_s: float  # the limit, simulated seconds
+    boats: tuple[BoatProgress, ...]  # the boats heard of so far, by system id
+    n_boats: int  # in the fleet
+    table: str | None = None  # the live console's latest table, when there is one
+
+    @property
+    def finished(self) -> int:
+        return sum(b.finished for b in self.boats)
+
+
 class Processes:
-    """Child processes, stopped (SIGINT, then SIGKILL) in reverse order of start."""
+    """Child processes, stopped (SIGINT, then SIGKILL) in reverse order of start.
+
+    ``output``: ``"file"`` (stdout and stderr to ``out/<name>.log``), ``"pipe"`` (stdout to a
+    pipe the caller reads, stderr to the log) or ``"inherit"`` (this terminal).
+    """
 
     def __init__(self, out: Path) -> None:
         self.out = out
         self.procs: list[tuple[str, subprocess.Popen, object]] = []
 
-    def start(self, name: str, args: list[str], stdout_to_file: bool = True) -> subprocess.Popen:
-        log = open(self.out / f"{name}.log", "w") if stdout_to_file else None
-        proc = subprocess.Popen(args, stdout=log if log else None, stderr=subprocess.STDOUT if log else None,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+    def start(self, name: str, args: list[str], output: str = "file") -> subprocess.Popen:
+        log = open(self.out / f"{name}.log", "w") if output != "inherit" else None
+        stdout = {"file": log, "pipe": subprocess.PIPE, "inherit": None}[output]
+        stderr = subprocess.STDOUT if output == "file" else log
+        proc = subprocess.Popen(args, stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL,
+                                text=output == "pipe", start_new_session=True)
         self.procs.append((name, proc, log))
         return proc
 
@@ -121,6 +160,39 @@ class Processes:
     def stop_all(self) -> None:
         self.stop()
 
+    def exited(self, *names: str) -> bool:
+        """Whether any of the processes ``names`` (those started) has ended."""
+        return any(n in names and proc.poll() is not None for n, proc, _ in self.procs)
+
+    def kill_all(self) -> None:
+        """SIGKILL to every process still running (an abort: nothing is waited for but their end)."""
+        for _, proc, log in reversed(self.procs):
+            if proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                proc.wait()
+            if log:
+                log.close()
+
+
+class _TableReader:
+    """The latest table of a console process whose stdout is a pipe (frames end with a blank line)."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.latest: str | None = None
+        self._thread = threading.Thread(target=self._read, args=(proc.stdout,), daemon=True)
+        self._thread.start()
+
+    def _read(self, stream) -> None:
+        frame: list[str] = []
+        for line in stream:
+            if line.strip():
+                frame.append(line.rstrip("\n"))
+            elif frame:
+                self.latest, frame = "\n".join(frame), []
+
 
 def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
     latest: dict[int, dict] = {}
@@ -141,76 +213,147 @@ def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
     return latest, offset
 
 
-def run_demo(cfg: DemoConfig, log=print) -> dict:
-    """Run the whole demo; return the summary (also written to ``cfg.out/summary.json``)."""
+def _progress(cfg: DemoConfig, latest: dict[int, dict], table: str | None) -> Progress:
+    boats = tuple(BoatProgress(s, float(p.get("mission", {}).get("progress") or 0.0),
+                               bool(p.get("mission", {}).get("finished")))
+                  for s, p in sorted(latest.items()))
+    sim_s = max((float(p["t_s"]) for p in latest.values()), default=0.0)
+    return Progress(sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table)
+
+
+#: Wall seconds past the limit (at the speed-up) the run may take before it ends anyway, should
+#: the boats not stop on their own (start-up time included).
+_GRACE_WALL_S = 15.0
+
+
+def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
+             on_progress: Callable[[Progress], None] | None = None,
+             stop: threading.Event | None = None) -> dict:
+    """Run the whole demo; return the summary (also written to ``cfg.summary_path``).
+
+    Parameters
+    ----------
+    cfg : DemoConfig
+    log : callable
+        Gets a line for each thing that happens (the end of the run, plots that failed).
+    on_progress : callable, optional
+        Gets a :class:`Progress` every half wall second.
+    stop : threading.Event, optional
+        Set it to end the run early (the summary still comes, ``ended = "interrupted"``).
+
+    Raises
+    ------
+    DemoError
+        A process exited on its own with an error (the others are stopped first).
+    KeyboardInterrupt
+        Passed on after killing every process: an abort, nothing is written.
+    """
     cfg.out.mkdir(parents=True, exist_ok=True)
-    for stale in ("states.jsonl", "gcs.tlog", "truth_std.npz", "link_std.json"):
+    for stale in ("states.jsonl", "gcs.tlog", "truth_std.npz", "link_std.json", "sim_summary.json",
+                  "sim_std_summary.json"):
         (cfg.out / stale).unlink(missing_ok=True)
+    stop = stop or threading.Event()
+    procs = Processes(cfg.out)
+    t0 = time.monotonic()
+    try:
+        try:
+            ended, latest = _run(cfg, procs, log, on_progress, stop)
+        except KeyboardInterrupt:
+            raise
+        except BaseException:
+            _stop_fleet(procs)
+            raise
+        _stop_fleet(procs)
+    except KeyboardInterrupt:
+        procs.kill_all()
+        raise
+    wall_s = time.monotonic() - t0
+    finished = {s: bool(p.get("mission", {}).get("finished")) for s, p in latest.items()}
+    summary = summarise(cfg, finished, ended=ended, wall_s=wall_s)
+    try:
+        summary["plots"] = [str(p) for p in plot_demo(cfg, summary)]
+    except Exception as exc:  # plots are a convenience; the summary stands without them
+        summary["plots"] = []
+        log(f"plots failed: {exc}")
+    cfg.summary_path.parent.mkdir(parents=True, exist_ok=True)
+    cfg.summary_path.write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _stop_fleet(procs: Processes) -> None:
+    """The boats first (they write their truth), then the relays, consoles and the GCS."""
+    procs.stop("sim")
+    procs.stop("sim_std")
+    procs.stop_all()
+
+
+def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Event) -> tuple[str, dict[int, dict]]:
+    """Start the processes and watch the states until the end; returns how it ended and the last states."""
     gcs_port, boats_port = free_udp_port(), free_udp_port()
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
     std_gcs_port, std_boats_port = (free_udp_port(), free_udp_port()) if cfg.standard_boats else (None, None)
     gcs_toml = _write_gcs_config(cfg, gcs_port, mav_out_port, std_gcs_port)
     n_all = cfg.boats + cfg.standard_boats
     zenoh_ep = f"tcp/127.0.0.1:{cfg.zenoh_port}"
-    procs = Processes(cfg.out)
-    wall_limit = cfg.duration_s / cfg.speed + 60.0
-    t0 = time.monotonic()
-    finished: dict[int, bool] = {}
-    try:
-        procs.start("gcs", PY + ["gcs", "--config", str(gcs_toml), "--time-scale", str(cfg.speed),
-                                 "--summary-out", str(cfg.out / "gcs_summary.json"), "-v"])
-        procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                                  f"udpout:127.0.0.1:{gcs_port}", "--baud", str(9600 * cfg.speed), "--loss",
-                                  str(cfg.loss), "--seed", str(cfg.seed), "--stats-json",
-                                  str(cfg.out / "link.json")])
-        if cfg.standard_boats:
-            procs.start("link_std", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{std_boats_port}", "--gcs-side",
-                                          f"udpout:127.0.0.1:{std_gcs_port}", "--baud", str(9600 * cfg.speed),
-                                          "--loss", str(cfg.loss), "--seed", str(cfg.seed + 1), "--stats-json",
-                                          str(cfg.out / "link_std.json"), "--csma"])
-        time.sleep(0.5)  # the router and the relay bind before the boats talk
-        for k in range(cfg.consoles):
-            procs.start(f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"])
-        if cfg.table_console:
-            procs.start("console", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo"], stdout_to_file=False)
-        procs.start("sim", PY + ["sim", "--boats", str(cfg.boats), "--gcs", f"udpout:127.0.0.1:{boats_port}",
-                                 "--speed", str(cfg.speed), "--seed", str(cfg.seed), "--truth-out",
-                                 str(cfg.out / "truth.npz")])
-        if cfg.standard_boats:
-            # MAVSDK beats at 1 Hz of wall time: the boat's GCS failsafe must allow for the speed-up.
-            procs.start("sim_std", PY + ["sim", "--standard-only", "--boats", str(cfg.standard_boats),
-                                         "--sysid-base", str(cfg.boats + 1), "--gcs",
-                                         f"udpout:127.0.0.1:{std_boats_port}", "--speed", str(cfg.speed),
-                                         "--seed", str(cfg.seed + 1), "--gcs-timeout", str(max(5.0, 6 * cfg.speed)),
-                                         "--truth-out", str(cfg.out / "truth_std.npz")])
-        offset = 0
-        latest: dict[int, dict] = {}
-        late_done = False
-        while time.monotonic() - t0 < wall_limit:
-            procs.check()
-            new, offset = _last_states(cfg.out / "states.jsonl", offset)
-            latest.update(new)
-            finished = {s: bool(p.get("mission", {}).get("finished")) for s, p in latest.items()}
-            sim_t = (time.monotonic() - t0) * cfg.speed
-            if cfg.late_console and not late_done and sim_t > 60 and len(latest) == n_all:
-                late_done = True
-                with open(cfg.out / "late_console.txt", "w") as f:
-                    subprocess.run(PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--once", "--json"],
-                                   stdout=f, stderr=subprocess.STDOUT, timeout=30)
-            if len(finished) == n_all and all(finished.values()):
-                log(f"all {n_all} boats finished their missions after {sim_t:.0f} simulated s")
-                break
-            time.sleep(0.5)
-        else:
-            log(f"time ran out ({cfg.duration_s:g} simulated s); finished: {finished}")
-    finally:
-        procs.stop("sim")
-        procs.stop("sim_std")
-        procs.stop_all()
-    summary = summarise(cfg, finished)
-    (cfg.out / "summary.json").write_text(json.dumps(summary, indent=2))
-    try:
-        plot_demo(cfg, summary)
-    except Exception as exc:  # plots are a convenience; the summary stands without them
-        log(f"plots failed: {exc}")
-    return summary
+    procs.start("gcs", PY + ["gcs", "--config", str(gcs_toml), "--time-scale", str(cfg.speed),
+                             "--summary-out", str(cfg.out / "gcs_summary.json"), "-v"])
+    procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
+                              f"udpout:127.0.0.1:{gcs_port}", "--baud", str(9600 * cfg.speed), "--loss",
+                              str(cfg.loss), "--seed", str(cfg.seed), "--stats-json",
+                              str(cfg.out / "link.json")])
+    if cfg.standard_boats:
+        procs.start("link_std", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{std_boats_port}", "--gcs-side",
+                                      f"udpout:127.0.0.1:{std_gcs_port}", "--baud", str(9600 * cfg.speed),
+                                      "--loss", str(cfg.loss), "--seed", str(cfg.seed + 1), "--stats-json",
+                                      str(cfg.out / "link_std.json"), "--csma"])
+    time.sleep(0.5)  # the router and the relay bind before the boats talk
+    for k in range(cfg.consoles):
+        procs.start(f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"])
+    table = None
+    if cfg.table_console:
+        # Its table comes through a pipe, so that the caller draws it beside the progress.
+        table = _TableReader(procs.start("console", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo"],
+                                         output="pipe"))
+    procs.start("sim", PY + ["sim", "--boats", str(cfg.boats), "--gcs", f"udpout:127.0.0.1:{boats_port}",
+                             "--speed", str(cfg.speed), "--seed", str(cfg.seed), "--truth-out",
+                             str(cfg.out / "truth.npz"), "--summary-out", str(cfg.out / "sim_summary.json"),
+                             "--duration", str(cfg.duration_s)])
+    if cfg.standard_boats:
+        # MAVSDK beats at 1 Hz of wall time: the boat's GCS failsafe must allow for the speed-up.
+        procs.start("sim_std", PY + ["sim", "--standard-only", "--boats", str(cfg.standard_boats),
+                                     "--sysid-base", str(cfg.boats + 1), "--gcs",
+                                     f"udpout:127.0.0.1:{std_boats_port}", "--speed", str(cfg.speed),
+                                     "--seed", str(cfg.seed + 1), "--gcs-timeout", str(max(5.0, 6 * cfg.speed)),
+                                     "--truth-out", str(cfg.out / "truth_std.npz"),
+                                     "--summary-out", str(cfg.out / "sim_std_summary.json"),
+                                     "--duration", str(cfg.duration_s)])
+    t_sim0 = time.monotonic()
+    wall_limit_s = cfg.duration_s / cfg.speed + _GRACE_WALL_S
+    offset = 0
+    latest: dict[int, dict] = {}
+    late_done = False
+    while True:
+        procs.check()
+        new, offset = _last_states(cfg.out / "states.jsonl", offset)
+        latest.update(new)
+        progress = _progress(cfg, latest, table.latest if table else None)
+        if on_progress is not None:
+            on_progress(progress)
+        sim_t = progress.simulated_s
+        if cfg.late_console and not late_done and sim_t > 60 and len(latest) == n_all:
+            late_done = True
+            with open(cfg.out / "late_console.txt", "w") as f:
+                subprocess.run(PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--once", "--json"],
+                               stdout=f, stderr=subprocess.STDOUT, timeout=30)
+        if len(progress.boats) == n_all and progress.finished == n_all:
+            log(f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s")
+            return "finished", latest
+        if stop.is_set():
+            log(f"interrupted after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
+                "(Ctrl-C again aborts)")
+            return "interrupted", latest
+        if procs.exited("sim", "sim_std") or time.monotonic() - t_sim0 > wall_limit_s:
+            log(f"time ran out ({cfg.duration_s:g} simulated s); "
+                f"{progress.finished} of {n_all} boats finished")
+            return "time", latest
+        stop.wait(0.5)

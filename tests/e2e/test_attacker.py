@@ -120,7 +120,7 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "sim", "--boats", "1", "--gcs",
                              f"udpin:127.0.0.1:{port}", "--speed", "5", "--signing-key", str(key_file),
-                             "--duration", "3000"], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                             "--duration", "3000", "--json"], cwd=REPO, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     link = Link(port)
     gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key)

@@ -42,7 +42,7 @@ def _run(tmp: Path, gcs_key: Path | None, boat_key: Path, seconds: float,
         gcs_args += ["--signing-key", str(gcs_key)]
     gcs = subprocess.Popen(gcs_args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                                 "--signing-key", str(boat_key)] + ["--sign-telemetry"] * sign_telemetry, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                 "--signing-key", str(boat_key), "--json"] + ["--sign-telemetry"] * sign_telemetry, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                            text=True)
     try:
         end = time.monotonic() + seconds

@@ -60,9 +60,9 @@ def test_both_appear_on_zenoh_and_mavlink_out(mixed) -> None:
 
 
 def test_the_standard_channel_costs_what_the_budget_says(mixed) -> None:
-    cfg, summary, _ = mixed
+    _, summary, _ = mixed
     from dialect.budget import LinkParams, standard_boat
 
     std = summary["link_std"]
-    per_s = std["per_side"]["boats"]["sent"] and std["throughput_bytes_per_s"] / cfg.speed
+    per_s = std["per_side"]["boats"]["sent"] and std["throughput_bytes_per_s"]  # simulated s already
     assert per_s == pytest.approx(standard_boat(LinkParams()).bytes_per_boat_s, rel=0.35)

@@ -72,7 +72,7 @@ def test_a_key_holder_a_year_ahead_cannot_lock_the_gcs_out_of_a_sitl_boat(tmp_pa
     gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key)
     rogue = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key, clock=lambda: time.time() + YEAR_S)
     with sim_process("--boats", "1", "--gcs", f"udpin:127.0.0.1:{port}", "--speed", "5",
-                     "--signing-key", str(key_file), "--duration", "3000") as proc:
+                     "--signing-key", str(key_file), "--duration", "3000", "--json") as proc:
         peer, holder = Peer(port), Peer(port)
         try:
             for _ in range(100):  # the boat answers whoever spoke last, once spoken to
