@@ -287,6 +287,16 @@ def _stop_fleet(procs: Processes) -> None:
     procs.stop_all()
 
 
+def _check_port_free(port: int) -> None:
+    """Refuse, before anything starts, a Zenoh port another router (Zenoh's default is 7447) holds."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError as exc:
+            raise DemoError(f"tcp/127.0.0.1:{port} is in use ({exc.strerror}): another Zenoh router or demo? "
+                            f"choose another port with --zenoh-port N") from None
+
+
 def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Event) -> tuple[str, dict[int, dict]]:
     """Start the processes and watch the states until the end; returns how it ended and the last states."""
     gcs_port, boats_port = free_udp_port(), free_udp_port()
@@ -295,6 +305,7 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
     gcs_toml = _write_gcs_config(cfg, gcs_port, mav_out_port, std_gcs_port)
     n_all = cfg.boats + cfg.standard_boats
     zenoh_ep = f"tcp/127.0.0.1:{cfg.zenoh_port}"
+    _check_port_free(cfg.zenoh_port)
     procs.start("gcs", PY + ["gcs", "--config", str(gcs_toml), "--time-scale", str(cfg.speed),
                              "--summary-out", str(cfg.out / "gcs_summary.json"), "-v"])
     procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",

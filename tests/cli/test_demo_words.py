@@ -160,3 +160,17 @@ def test_a_boat_at_the_end_of_a_gcs_path_has_completed_its_mission() -> None:
     prog = core.helm.follower.progress
     assert prog.current_index == prog.last_index and mission_complete(core)
     assert not core.mission_complete  # the MISSION_CURRENT flag is the standard mission's only
+
+
+def test_a_zenoh_port_in_use_names_the_flag_that_changes_it() -> None:
+    import socket
+
+    from gcs.demo.run import DemoError, _check_port_free
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        with pytest.raises(DemoError, match="--zenoh-port"):
+            _check_port_free(port)
+    _check_port_free(port)  # free again: no error
