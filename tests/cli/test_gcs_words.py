@@ -178,3 +178,17 @@ def test_quiet_gcs_says_nothing_of_what_happens() -> None:
             time.sleep(0.05)
         assert v["lost"] and v["last_seen_s"] > 35
         assert gcs.stop() == []
+
+
+def test_gcs_says_when_a_vessel_finishes_its_mission(tmp_path) -> None:
+    """A real SITL boat flies a 40 m mission; the GCS says once that it finished."""
+    from tests.procs import leg_mission, sim_process
+
+    mission = tmp_path / "m.toml"
+    mission.write_text(leg_mission((0.0, 0.0), (40.0, 0.0)))
+    with gcs_process("--mission", f"1:{mission}") as gcs, \
+            sim_process("--boats", "1", "--gcs", gcs.link.replace("udpin", "udpout"), "--speed", "10"):
+        gcs.wait_for(r"vessel 1 found")
+        line = gcs.wait_for(r"vessel 1 finished its mission", timeout_s=120.0)
+    assert STAMP.match(line) and "path 1" in line
+    assert sum("finished its mission" in s for s in gcs.lines) == 1
