@@ -86,7 +86,7 @@ def zenoh_reason(exc: BaseException) -> str:
     """What a zenoh error says, for people: one line, without Rust source paths or Debug wrappers.
 
     ``ZError('Json5Err(Message { msg: " --> 1:1 ... = expected array..."... }) at
-    /root/.cargo/.../config.rs:86.')`` becomes ``expected array, boolean, null, number,
+    .../zenoh-config/src/lib.rs:86.')`` becomes ``expected array, boolean, null, number,
     object, or string``.
     """
     text = str(exc)

@@ -183,7 +183,7 @@ def test_good_endpoints_pass(endpoint):
 def test_zenoh_errors_lose_their_rust_paths():
     with pytest.raises(zenoh.ZError) as info:
         zenoh.Config().insert_json5("mode", "peer")  # not JSON5: a bare word
-    assert "/root/.cargo" in str(info.value) or ".rs:" in str(info.value)  # what zenoh says
+    assert ".rs:" in str(info.value)  # what zenoh says: a Rust source location
     assert zenoh_reason(info.value) == "expected array, boolean, null, number, object, or string"
     with pytest.raises(BusConfigError) as bad:
         BusConfig(overrides=(("mode", "peer"),)).to_zenoh()
