@@ -448,17 +448,20 @@ class GcsCore:
         return any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
                                                        for t in active if t.kind == "oceano"))
 
+    def _plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
+        """The plan of ``network`` for these vessels at the configured rate (raises LinkPlanError)."""
+        c = self.config
+        return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
+                            uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
+                            plan_id=plan_id)
+
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])
         ch = self.channel(network)
         plan_id = ch.next_plan_id(tuple((t.sysid, t.kind) for t in active))
         where = f" on network {network}" if network else ""
         try:
-            # One slot length for every vessel of the network: signed if any of them signs.
-            signed = self._network_signs(network, active)
-            plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
-                                cycle_s=self.config.cycle_s, uplink_reserve=self.config.uplink_reserve,
-                                signed=signed, plan_id=plan_id)
+            plan = self._plan_for(active, network, plan_id)
         except LinkPlanError as exc:
             return [Notice("error", f"{exc}{where}")]
         ch.install(plan, now_s)
@@ -701,11 +704,8 @@ class GcsCore:
         planned, or its link plan could not be sent (the wire's ranges)."""
         networks = sorted({0} | set(self.plans) | set(self._traffic(now_s)))
         for network in networks:
-            active = self._traffic(now_s, network).get(network, [])
             try:
-                plan = plan_channel(active, baud=self.config.baud, rate_hz=self.config.rate_hz,
-                                    cycle_s=self.config.cycle_s, uplink_reserve=self.config.uplink_reserve,
-                                    signed=self._network_signs(network, active), plan_id=1)
+                plan = self._plan_for(self._traffic(now_s, network).get(network, []), network, plan_id=1)
                 for slot in plan.slots:
                     plan.message_for(slot.sysid).to_mavlink()
             except (LinkPlanError, DialectError) as exc:
