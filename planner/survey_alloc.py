@@ -1,0 +1,296 @@
+"""Allocate survey lines to N boats, balancing the time to finish (makespan), and plan them.
+
+The lines are put in one boustrophedon order (rows across the sweep, every other row
+reversed, the pieces of a row along its direction). Each boat takes a contiguous block of that
+order, entered at whichever end its transit from where it is reaches sooner, and sails it with
+a turn between neighbouring lines. A block's time is estimated as the length of its waypoint
+polyline (transit from the boat, every line with its two run-outs, the joins) over the boat's
+cruise speed, from prefix sums, so every block costs O(1). An exact dynamic programme over
+(boat, end of its block) then minimises the largest estimated time, for the boats in the
+order of their positions across the sweep (and the reverse order; the better is kept), so
+boats never cross each other's blocks.
+
+The equal split of JaiaBot (``numLanes / numBots`` consecutive lanes each, for the boats in
+the same order) is planned alongside as the reference; both are planned for real
+(:func:`planner.plan_path`: Euler-spiral turns, lowered speeds where a join is tight) and the
+one with the smaller planned makespan is returned, so the result is never worse than the
+equal split. :func:`lower_bound_s` is ``max(total work / N, the longest single line's share)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.errors import PlannerInputError
+from planner.limits import VehicleLimits
+from planner.path import PlannedPath
+from planner.survey_area import Region, SurveyLines, run_out_m
+from planner.survey_route import Transits, Visit, line_ends, merges_straight, plan_route
+
+#: Stand-in length of a transit that does not exist, m (so sums stay finite).
+UNREACHABLE_M = 1e9
+
+
+@dataclass(frozen=True)
+class Boat:
+    """A boat that can take lines: its vessel id, where it is (local ENU, m) and its limits."""
+
+    vessel: int
+    xy_m: tuple[float, float]
+    limits: VehicleLimits = VehicleLimits()
+
+
+@dataclass(frozen=True)
+class BoatPlan:
+    """One boat's share: its lines in order, its planned path, when each line starts and ends.
+
+    ``t_start_s``/``t_end_s`` are seconds from the boat's start, shape (len(visits),);
+    ``path`` is None for a boat with no line.
+    """
+
+    vessel: int
+    visits: tuple[Visit, ...]
+    path: PlannedPath | None
+    t_start_s: np.ndarray
+    t_end_s: np.ndarray
+
+    @property
+    def duration_s(self) -> float:
+        """Time to sail the whole route, s (0 without lines)."""
+        return float(self.t_end_s[-1]) if len(self.visits) else 0.0
+
+    @property
+    def length_m(self) -> float:
+        return 0.0 if self.path is None else self.path.length_m
+
+
+@dataclass(frozen=True)
+class SurveyPlan:
+    """Lines, their allocation, each boat's route; figures to compare against."""
+
+    lines: SurveyLines
+    boats: tuple[BoatPlan, ...]
+    run_out_m: float
+    lower_bound_s: float
+    equal_split_s: float
+    method: str  # "balanced" or "equal split" (whichever planned faster)
+
+    @property
+    def makespan_s(self) -> float:
+        return max((b.duration_s for b in self.boats), default=0.0)
+
+    def owners(self) -> dict[str, tuple[int, int]]:
+        """Line id → (vessel, position in that boat's order)."""
+        return {self.lines.ids[v.line]: (b.vessel, k) for b in self.boats for k, v in enumerate(b.visits)}
+
+
+def snake(lines: SurveyLines) -> list[Visit]:
+    """The lines in boustrophedon order: rows ascending, every other row reversed."""
+    rows = np.unique(lines.row)
+    rank = {float(r): k for k, r in enumerate(rows.tolist())}
+    mid = lines.xy_m.mean(axis=1)
+    out: list[Visit] = []
+    for r in rows.tolist():
+        members = np.flatnonzero(lines.row == r)
+        forward = rank[float(r)] % 2 == 0
+        d = lines.xy_m[members, 1] - lines.xy_m[members, 0]
+        u = d.mean(axis=0)
+        along = mid[members] @ u
+        order = members[np.argsort(along if forward else -along, kind="stable")]
+        out += [Visit(int(i), forward) for i in order.tolist()]
+    return out
+
+
+@dataclass(frozen=True)
+class _Costs:
+    seq: list[Visit]
+    entry: np.ndarray  # (K, 2) run-in of each visit as in seq
+    exit: np.ndarray  # (K, 2) its run-out
+    line_m: np.ndarray  # (K,) line + run-outs (0 run-out where merged straight)
+    join_m: np.ndarray  # (K-1,) transit seq[t] -> seq[t+1]
+
+
+def _costs(lines: SurveyLines, seq: list[Visit], run_out: float, transits: Transits) -> _Costs:
+    idx = np.array([v.line for v in seq])
+    entry, exit_ = line_ends(lines, np.array([v.forward for v in seq]), run_out, idx)
+    line_m = lines.length_m[idx] + 2.0 * run_out
+    # a join with no transit (water cut in two) costs as if very long, never inf - inf in the sums
+    join = np.minimum(transits.distance_m(exit_[:-1], entry[1:]), UNREACHABLE_M) if len(seq) > 1 else np.empty(0)
+    for t in range(len(seq) - 1):
+        a, b = seq[t], seq[t + 1]
+        if merges_straight(lines, a.line, a.forward, b.line, b.forward, run_out):
+            join[t] = -2.0 * run_out  # the two run-outs are not sailed: straight through the gap
+    return _Costs(seq, entry, exit_, line_m, join)
+
+
+@dataclass(frozen=True)
+class _Setup:
+    run_out: float
+    transits: Transits
+    costs: _Costs
+    d_entry: np.ndarray  # (N, K): transit from each boat to each visit's run-in, m
+    d_exit: np.ndarray  # (N, K): ... to its run-out (the block entered from its far end)
+
+
+def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float) -> _Setup:
+    if not boats:
+        raise PlannerInputError("allocate: needs at least one boat")
+    if len({b.vessel for b in boats}) != len(boats):
+        raise PlannerInputError(f"allocate: vessel ids must be distinct, got {[b.vessel for b in boats]}")
+    if not len(lines):
+        raise PlannerInputError("allocate: no lines to allocate")
+    run_out = max(run_out_m(b.limits) for b in boats)
+    transits = Transits(water.buffer(-clearance_m) if clearance_m > 0 else water, run_out)
+    c = _costs(lines, snake(lines), run_out, transits)
+    k, n = len(c.seq), len(boats)
+    starts = np.repeat(np.array([b.xy_m for b in boats], dtype=float), k, 0)
+    d_entry = np.minimum(transits.distance_m(starts, np.tile(c.entry, (n, 1))), UNREACHABLE_M).reshape(n, k)
+    d_exit = np.minimum(transits.distance_m(starts, np.tile(c.exit, (n, 1))), UNREACHABLE_M).reshape(n, k)
+    return _Setup(run_out, transits, c, d_entry, d_exit)
+
+
+def _block_cost(c: _Costs, d_entry: np.ndarray, d_exit: np.ndarray, speed: float) -> np.ndarray:
+    """Estimated time of every block ``[i, j)`` for one boat, s, shape (K+1, K+1) (inf for i > j)."""
+    k = len(c.seq)
+    p = np.concatenate([[0.0], np.cumsum(c.line_m)])
+    jn = np.concatenate([[0.0], np.cumsum(c.join_m)])
+    i = np.arange(k + 1)[:, None]
+    j = np.arange(k + 1)[None, :]
+    ii = np.minimum(i, k - 1)
+    jj = np.clip(j - 1, 0, k - 1)
+    inner = p[j] - p[i] + jn[np.maximum(j - 1, 0)] - jn[np.minimum(i, np.maximum(j - 1, 0))]
+    reach = np.minimum(d_entry[ii], d_exit[jj])
+    cost = (reach + inner) / speed
+    cost = np.where(j == i, 0.0, cost)
+    return np.where(j < i, np.inf, cost)
+
+
+def _dp(costs: list[np.ndarray]) -> tuple[float, list[int]]:
+    """Min-max partition of ``[0, K)`` into consecutive blocks, block b for boat b; returns the
+    objective and the block ends."""
+    k1 = costs[0].shape[0]
+    best = costs[0][0].copy()  # best[j]: first boat takes [0, j)
+    choice = []
+    for c in costs[1:]:
+        m = np.maximum(best[:, None], c)  # (i, j)
+        arg = np.argmin(m, axis=0)
+        choice.append(arg)
+        best = m[arg, np.arange(k1)]
+    ends = [k1 - 1]
+    for arg in reversed(choice):
+        ends.append(int(arg[ends[-1]]))
+    ends.reverse()
+    return float(best[-1]), ends  # ends[b] is where block b ends (block b is [ends[b-1], ends[b]))
+
+
+def _across(boats: list[Boat], heading_rad: float) -> list[int]:
+    n = np.array([-math.sin(heading_rad), math.cos(heading_rad)])
+    return sorted(range(len(boats)), key=lambda b: float(np.dot(boats[b].xy_m, n)))
+
+
+def _blocks_to_visits(c: _Costs, lo: int, hi: int, d_entry: float, d_exit: float) -> list[Visit]:
+    block = c.seq[lo:hi]
+    if d_exit < d_entry:  # enter at the far end: the block reversed, every line the other way
+        return [Visit(v.line, not v.forward) for v in reversed(block)]
+    return list(block)
+
+
+def lower_bound_s(lines: SurveyLines, boats: list[Boat], setup: "_Setup") -> float:
+    """``max(total work / N, the longest single line's share)``, s, at cruise speed.
+
+    Total work: the length of every line, plus ``K - N`` times the shortest straight gap from a
+    line's end to the next line's start in the boustrophedon order (a boat with ``k`` lines
+    sails at least ``k - 1`` gaps), over the fleet's summed cruise speed. The unsplittable
+    share: a line is sailed whole by one boat, so some boat reaches its far end no sooner than
+    its transit to the nearer end plus the line; the longest such, at the best boat for it.
+    Run-outs and turns are not counted (turns cut corners), so this is a true lower bound.
+    """
+    c = setup.costs
+    idx = np.array([v.line for v in c.seq])
+    fwd = np.array([v.forward for v in c.seq])
+    a_end = np.where(fwd[:, None], lines.xy_m[idx, 0], lines.xy_m[idx, 1])
+    b_end = np.where(fwd[:, None], lines.xy_m[idx, 1], lines.xy_m[idx, 0])
+    length = lines.length_m[idx]
+    k, n = len(idx), len(boats)
+    gap = float(np.min(np.hypot(*(a_end[1:] - b_end[:-1]).T))) if k > 1 else 0.0
+    total = (float(length.sum()) + max(k - n, 0) * gap) / sum(b.limits.speed_mps for b in boats)
+    speed = np.array([b.limits.speed_mps for b in boats])[:, None]
+    starts = np.repeat(np.array([b.xy_m for b in boats], dtype=float), k, 0)
+    reach = np.minimum(setup.transits.distance_m(starts, np.tile(a_end, (n, 1))),
+                       setup.transits.distance_m(starts, np.tile(b_end, (n, 1)))).reshape(n, k)
+    single = (reach + length[None, :]) / speed
+    return max(total, float(single.min(axis=0).max()))
+
+
+def _plan_blocks(lines: SurveyLines, boats: list[Boat], order: list[int], ends: list[int],
+                 st: _Setup) -> list[BoatPlan]:
+    c, d_entry, d_exit = st.costs, st.d_entry, st.d_exit
+    out = []
+    lo = 0
+    for pos, b in enumerate(order):
+        hi = ends[pos]
+        boat = boats[b]
+        if hi <= lo:
+            out.append(BoatPlan(boat.vessel, (), None, np.empty(0), np.empty(0)))
+            continue
+        visits = _blocks_to_visits(c, lo, hi, d_entry[b, lo], d_exit[b, hi - 1])
+        path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
+                                  st.transits)
+        out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
+        lo = hi
+    return sorted(out, key=lambda p: p.vessel)
+
+
+def _equal_ends(k: int, n: int) -> list[int]:
+    return [round(k * (p + 1) / n) for p in range(n)]
+
+
+def allocate(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float = 2.0,
+             compare_equal_split: bool = True) -> SurveyPlan:
+    """Allocate ``lines`` to ``boats`` by makespan and plan every boat's route (see the module docstring).
+
+    Parameters
+    ----------
+    lines : SurveyLines
+    boats : list of Boat
+        At least one; vessel ids distinct.
+    water : shapely Polygon or MultiPolygon
+        Where the boats may sail; paths keep ``clearance_m`` from its edge.
+    compare_equal_split : bool
+        Also plan the equal split and return it if it planned faster.
+    """
+    st = _setup(lines, boats, water, clearance_m)
+    block = [_block_cost(st.costs, st.d_entry[b], st.d_exit[b], boats[b].limits.speed_mps)
+             for b in range(len(boats))]
+    first = _across(boats, lines.heading_rad)
+    best = None
+    for order in (first, first[::-1]):
+        value, ends = _dp([block[b] for b in order])
+        if best is None or value < best[0]:
+            best = (value, order, ends)
+    assert best is not None
+    balanced = _plan_blocks(lines, boats, best[1], best[2], st)
+    span = max(b.duration_s for b in balanced)
+    bound = lower_bound_s(lines, boats, st)
+    if not compare_equal_split:
+        return SurveyPlan(lines, tuple(balanced), st.run_out, bound, math.nan, "balanced")
+    equal = _plan_blocks(lines, boats, first, _equal_ends(len(st.costs.seq), len(boats)), st)
+    equal_span = max(b.duration_s for b in equal)
+    if equal_span < span:
+        return SurveyPlan(lines, tuple(equal), st.run_out, bound, equal_span, "equal split")
+    return SurveyPlan(lines, tuple(balanced), st.run_out, bound, equal_span, "balanced")
+
+
+def equal_split(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float = 2.0) -> SurveyPlan:
+    """JaiaBot's split: ``numLanes / numBots`` consecutive lines per boat, in the boats' order across."""
+    st = _setup(lines, boats, water, clearance_m)
+    plans = _plan_blocks(lines, boats, _across(boats, lines.heading_rad),
+                         _equal_ends(len(st.costs.seq), len(boats)), st)
+    span = max(b.duration_s for b in plans)
+    return SurveyPlan(lines, tuple(plans), st.run_out, lower_bound_s(lines, boats, st), span, "equal split")
+
+
+__all__ = ["Boat", "BoatPlan", "SurveyPlan", "allocate", "equal_split", "lower_bound_s", "snake"]

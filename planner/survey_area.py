@@ -1,0 +1,228 @@
+"""Survey lines for a fleet: an area (with holes), a swath, an overlap, a direction.
+
+The area to map is a polygon (islands and exclusion zones as holes) inside a water polygon
+(by default the area itself). Lines are ``spacing_m = swath_m · (1 - overlap)`` apart; the
+swath is given, or is ``2 · depth · tan(angle / 2)`` of a multibeam at constant depth. Their
+direction is given, or the one across which the area is narrowest (the minimum-width
+direction of its convex hull, found by rotating calipers): the fewest lines, so the fewest
+turns and the shortest transits between them.
+
+Each strip ``[y_k - spacing/2, y_k + spacing/2]`` (in the frame where lines run along +x) is
+cut from the area; every connected piece of it gets one line at the strip's centre spanning
+the piece's whole x-extent, so the swaths of the lines cover the area exactly. Lines are then
+clipped to the *sailable* water: the water shrunk by the run-out the boat needs to turn onto a
+line plus a clearance, so every run-in and turn stays inside the water; where the area reaches
+the shore, a band of that width along it stays unmapped (the coverage figures say how much).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely import affinity
+from shapely.geometry import LineString, MultiPolygon, Polygon, box
+
+from planner.errors import PlannerInputError
+from planner.limits import VehicleLimits
+from planner.turns import turn_shape
+
+Region = Polygon | MultiPolygon
+#: Shortest survey line kept, m: a shorter piece costs two turns for nothing measurable.
+MIN_LINE_M = 0.5
+#: Smallest corner of a strip left uncovered by the lines that gets an infill line, m².
+INFILL_MIN_M2 = 1.0
+
+
+def swath_from_depth_m(depth_m: float, swath_angle_rad: float) -> float:
+    """Swath width of a multibeam at constant depth: ``2 · depth · tan(angle / 2)``, m."""
+    if not (math.isfinite(depth_m) and depth_m > 0):
+        raise PlannerInputError(f"depth_m = {depth_m!r} must be finite and > 0")
+    if not (math.isfinite(swath_angle_rad) and 0 < swath_angle_rad < math.pi):
+        raise PlannerInputError(f"swath_angle_rad = {swath_angle_rad!r} must be in (0, π)")
+    return 2.0 * depth_m * math.tan(0.5 * swath_angle_rad)
+
+
+def line_spacing_m(swath_m: float, overlap: float) -> float:
+    """Distance between neighbouring lines for a swath and an overlap fraction in [0, 0.9], m."""
+    if not (math.isfinite(swath_m) and swath_m > 0):
+        raise PlannerInputError(f"swath_m = {swath_m!r} must be finite and > 0")
+    if not (math.isfinite(overlap) and 0.0 <= overlap <= 0.9):
+        raise PlannerInputError(f"overlap = {overlap!r} must be in [0, 0.9]")
+    return swath_m * (1.0 - overlap)
+
+
+def run_out_m(limits: VehicleLimits) -> float:
+    """Straight run before and after every line, m: the tangent of a 90° turn at cruise + 1 m,
+    so the turn onto a line from its neighbour ends before the line starts."""
+    shape = turn_shape(np.array([0.5 * math.pi]), limits.speed_mps, limits.lateral_accel_mps2,
+                       limits.yaw_accel_radps2)
+    return float(shape.tangent_m[0]) + 1.0
+
+
+def _check_region(region: object, what: str) -> Region:
+    if not isinstance(region, (Polygon, MultiPolygon)):
+        raise PlannerInputError(f"{what} must be a shapely Polygon or MultiPolygon, got {type(region).__name__}")
+    if region.is_empty or region.area <= 0 or not region.is_valid:
+        reason = "" if region.is_empty else f" ({shapely.is_valid_reason(region)})"
+        raise PlannerInputError(f"{what} must be a valid polygon with positive area{reason}")
+    return region
+
+
+def min_width_heading_rad(area: Region) -> float:
+    """Direction (rad CCW from east, in [0, π)) of lines across which ``area`` is narrowest.
+
+    Rotating calipers: the minimum width of a convex polygon is attained with one side of the
+    calipers flush with a hull edge, so trying every hull edge direction is exact.
+    """
+    hull = np.asarray(_check_region(area, "area").convex_hull.exterior.coords)[:-1]
+    d = np.roll(hull, -1, axis=0) - hull
+    keep = np.hypot(d[:, 0], d[:, 1]) > 1e-9
+    theta = np.arctan2(d[keep, 1], d[keep, 0])
+    normal = np.column_stack([-np.sin(theta), np.cos(theta)])  # (E, 2)
+    proj = normal @ hull.T  # (E, V)
+    width = proj.max(axis=1) - proj.min(axis=1)
+    return float(np.mod(theta[int(np.argmin(width))], math.pi))
+
+
+@dataclass(frozen=True)
+class SurveyLines:
+    """Survey lines in the local frame (K lines).
+
+    Attributes
+    ----------
+    ids : tuple of str, shape (K,)
+        Line ids (``"007"``, ``"007b"`` for the second piece of row 7; an import's own ids).
+    xy_m : ndarray, shape (K, 2, 2)
+        ``[[x_start, y_start], [x_end, y_end]]``, local ENU, m.
+    row : ndarray of float, shape (K,)
+        Index of each line's strip across the sweep (``k + 0.5`` for an infill line after
+        strip ``k``; imported lines: their order).
+    swath_m : float
+        Sensor swath width, m.
+    spacing_m : float
+        Distance between neighbouring rows, m (the swath less the overlap).
+    heading_rad : float
+        Direction of the rows, rad CCW from east (imported lines: their mean direction).
+    """
+
+    ids: tuple[str, ...]
+    xy_m: np.ndarray
+    row: np.ndarray
+    swath_m: float
+    spacing_m: float
+    heading_rad: float
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @property
+    def length_m(self) -> np.ndarray:
+        """Length of each line, m, shape (K,)."""
+        d = self.xy_m[:, 1] - self.xy_m[:, 0]
+        return np.hypot(d[:, 0], d[:, 1])
+
+    def index(self) -> dict[str, int]:
+        """Line id → position in :attr:`ids`."""
+        return {lid: i for i, lid in enumerate(self.ids)}
+
+
+def _row_id(row: float, piece: int) -> str:
+    """``"007"`` for row 6, ``"007b"`` for its second piece, ``"007+"`` for an infill line after it."""
+    base = f"{int(row) + 1:03d}" + ("+" if row != int(row) else "")
+    return base + ("" if piece == 0 else chr(ord("a") + piece % 26) * (1 + piece // 26))
+
+
+def plan_lines(area: Region, swath_m: float, overlap: float = 0.1, heading_rad: float | None = None,
+               water: Region | None = None, limits: VehicleLimits | None = None,
+               clearance_m: float = 2.0) -> SurveyLines:
+    """Survey lines covering ``area`` (local frame, m), clipped to the sailable water.
+
+    Parameters
+    ----------
+    area : shapely Polygon or MultiPolygon
+        What to map; holes are islands or exclusion zones.
+    swath_m : float
+        Sensor swath width, m.
+    overlap : float
+        Fraction of the swath shared by neighbouring lines, in [0, 0.9].
+    heading_rad : float, optional
+        Direction of the lines, rad CCW from east; default :func:`min_width_heading_rad`.
+    water : shapely Polygon or MultiPolygon, optional
+        Where the boats may sail (default: the area).
+    limits : VehicleLimits, optional
+        Sets the run-out (:func:`run_out_m`) kept between line ends and the shore.
+    clearance_m : float
+        Extra distance kept from the shore, m (>= 0).
+    """
+    region = _check_region(area, "area")
+    sea = region if water is None else _check_region(water, "water")
+    spacing = line_spacing_m(swath_m, overlap)
+    if not (math.isfinite(clearance_m) and clearance_m >= 0):
+        raise PlannerInputError(f"clearance_m = {clearance_m!r} must be finite and >= 0")
+    theta = min_width_heading_rad(region) if heading_rad is None else float(heading_rad)
+    if not math.isfinite(theta):
+        raise PlannerInputError(f"heading_rad = {heading_rad!r} must be finite")
+    margin = run_out_m(limits or VehicleLimits()) + clearance_m
+    sailable = sea.buffer(-margin)
+    rot = affinity.rotate(region, -theta, origin=(0.0, 0.0), use_radians=True)
+    rot_sail = affinity.rotate(sailable, -theta, origin=(0.0, 0.0), use_radians=True)
+    xmin, ymin, xmax, ymax = rot.bounds
+    count = max(1, math.ceil((ymax - ymin) / spacing - 1e-9))
+    mid = 0.5 * (ymin + ymax)
+    offsets = mid + (np.arange(count) - 0.5 * (count - 1)) * spacing
+    segs = _strip_lines(rot, rot_sail, offsets, spacing, np.arange(count, dtype=float))
+    # A concave shore leaves corners of a strip that its centre line cannot reach (the line is
+    # cut where the strip's middle meets land): infill lines along the same direction map them.
+    bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
+    residue = rot.difference(shapely.union_all(bands)) if bands else rot
+    for g in getattr(residue, "geoms", [residue]):
+        if not isinstance(g, Polygon) or g.area <= INFILL_MIN_M2:
+            continue
+        gy0, gy1 = g.bounds[1], g.bounds[3]
+        n = max(1, math.ceil((gy1 - gy0) / spacing - 1e-9))
+        offs = 0.5 * (gy0 + gy1) + (np.arange(n) - 0.5 * (n - 1)) * spacing
+        near = np.clip(np.round((offs - offsets[0]) / spacing), 0, count - 1) + 0.5
+        segs += _strip_lines(g, rot_sail, offs, spacing, near)
+    segs.sort(key=lambda q: (q[3], q[0]))
+    ids: list[str] = []
+    piece = 0
+    for k, q in enumerate(segs):
+        piece = piece + 1 if k and segs[k - 1][3] == q[3] else 0
+        ids.append(_row_id(q[3], piece))
+    if not segs:
+        raise PlannerInputError(f"the area yields no survey line at spacing {spacing:g} m inside the sailable "
+                                f"water (the water shrunk by {margin:.1f} m)")
+    a = np.asarray(segs)
+    rows = a[:, 3]
+    xs = np.stack([a[:, 0], a[:, 1]], axis=1)
+    ys = np.repeat(a[:, 2:3], 2, axis=1)
+    c, s = math.cos(theta), math.sin(theta)
+    xy = np.stack([c * xs - s * ys, s * xs + c * ys], axis=-1)  # back to ENU
+    return SurveyLines(tuple(ids), xy, rows, float(swath_m), spacing, theta)
+
+
+def _strip_lines(rot: Region, rot_sail: Region, offsets: np.ndarray, spacing: float,
+                 rows: np.ndarray) -> list[tuple[float, float, float, float]]:
+    """``(x0, x1, y, row)`` of the lines of strips centred on ``offsets`` (rotated frame: lines
+    along +x): one per connected piece of each strip of ``rot``, over its x-extent, cut to
+    ``rot_sail``."""
+    xmin, _, xmax, _ = rot.bounds
+    out = []
+    for y, row in zip(offsets.tolist(), rows.tolist()):
+        strip = rot.intersection(box(xmin - 1.0, y - 0.5 * spacing, xmax + 1.0, y + 0.5 * spacing))
+        spans = sorted((g.bounds[0], g.bounds[2]) for g in getattr(strip, "geoms", [strip])
+                       if isinstance(g, Polygon) and g.area > 0)
+        pieces: set[tuple[float, float]] = set()
+        for x0, x1 in spans:
+            cut = rot_sail.intersection(LineString([(x0, y), (x1, y)]))
+            pieces |= {(g.bounds[0], g.bounds[2]) for g in getattr(cut, "geoms", [cut])
+                       if isinstance(g, LineString) and g.length >= MIN_LINE_M}
+        out += [(x0, x1, y, row) for x0, x1 in sorted(pieces)]
+    return out
+
+
+__all__ = ["MIN_LINE_M", "Region", "SurveyLines", "line_spacing_m", "min_width_heading_rad", "plan_lines",
+           "run_out_m", "swath_from_depth_m"]

@@ -1,0 +1,184 @@
+"""Coverage of a survey: the swath footprint of tracks, per-line holidays and cross-track figures.
+
+The sensor maps a band ``swath_m`` wide centred on the boat while it runs straight: samples
+whose curvature (planned, or estimated from the change of heading along a fused track) is
+above ``max_curvature_1pm`` are turns and map nothing. The footprint is the union of those
+bands with flat ends. Each line owns its *cell*: the band ``spacing_m`` wide centred on it,
+cut to the area. What of a cell the footprint leaves uncovered is a holiday; holidays larger
+than ``min_holiday_m2`` are projected onto the line as intervals, which become partial lines
+to sail again. Pure geometry (shapely, numpy): the GCS feeds it fused tracks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Polygon, box
+from shapely.ops import unary_union
+from shapely import affinity
+
+from planner.survey_area import Region, SurveyLines
+
+#: A sample maps the sea floor while the boat turns less than this (1/m): a 200 m radius.
+MAX_CURVATURE_1PM = 5e-3
+#: Holidays smaller than this are noise of the polygon arithmetic, m².
+MIN_HOLIDAY_M2 = 1.0
+
+
+def track_curvature_1pm(xy_m: np.ndarray, baseline_m: float = 10.0) -> np.ndarray:
+    """Unsigned curvature along a sampled track, 1/m, shape (M,), robust to position noise.
+
+    At each sample, the angle between the chord from ``baseline_m`` back along the track and the
+    chord to ``baseline_m`` ahead, over the baseline (a sample nearer an end uses what there is;
+    a track that stands still has curvature 0).
+    """
+    xy = np.asarray(xy_m, float)
+    out = np.zeros(len(xy))
+    if len(xy) < 3:
+        return out
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    back = np.clip(np.searchsorted(s, s - baseline_m, side="right") - 1, 0, len(xy) - 1)
+    ahead = np.clip(np.searchsorted(s, s + baseline_m, side="left"), 0, len(xy) - 1)
+    d1 = xy - xy[back]
+    d2 = xy[ahead] - xy
+    l1, l2 = np.hypot(*d1.T), np.hypot(*d2.T)
+    ok = (l1 > 1e-6) & (l2 > 1e-6)
+    ang = np.abs(np.arctan2(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0], (d1 * d2).sum(axis=1)))
+    out[ok] = ang[ok] / (0.5 * (l1[ok] + l2[ok]))
+    return out
+
+
+def swath_footprint(xy_m: np.ndarray, swath_m: float, curvature_1pm: np.ndarray | None = None,
+                    max_curvature_1pm: float = MAX_CURVATURE_1PM) -> Region | Polygon:
+    """Union of the swath bands along the straight runs of a track (local frame, m).
+
+    Parameters
+    ----------
+    xy_m : ndarray, shape (M, 2)
+        Track positions in order, m.
+    swath_m : float
+        Swath width, m.
+    curvature_1pm : ndarray, shape (M,), optional
+        Curvature at each sample (default :func:`track_curvature_1pm`).
+    """
+    xy = np.asarray(xy_m, float)
+    if len(xy) < 2:
+        return Polygon()
+    k = track_curvature_1pm(xy) if curvature_1pm is None else np.abs(np.asarray(curvature_1pm, float))
+    ok = k <= max_curvature_1pm
+    # a step with one straight end counts: the turn beyond it has barely begun (the samples are
+    # metres apart, a clothoid leaves the line by sigma s^3 / 6: centimetres)
+    seg_ok = ok[1:] | ok[:-1]
+    runs: list[LineString] = []
+    start = None
+    for t, good in enumerate(seg_ok.tolist() + [False]):
+        if good and start is None:
+            start = t
+        elif not good and start is not None:
+            pts = xy[start:t + 1]
+            if len(pts) >= 2 and np.hypot(*(pts[-1] - pts[0])) > 1e-6:
+                runs.append(LineString(pts))
+            start = None
+    if not runs:
+        return Polygon()
+    return unary_union(shapely.buffer(np.array(runs, dtype=object), 0.5 * swath_m, cap_style="flat",
+                                      join_style="round"))
+
+
+def coverage_fraction(area: Region, footprint: Region | Polygon) -> float:
+    """Fraction of ``area`` inside ``footprint`` (0..1)."""
+    return float(area.intersection(footprint).area / area.area) if area.area > 0 else 0.0
+
+
+def line_cells(lines: SurveyLines, area: Region) -> list[Region | Polygon]:
+    """Each line's cell: the band ``spacing_m`` wide centred on it, over its length, cut to ``area``."""
+    out = []
+    for (a, b) in lines.xy_m:
+        d = b - a
+        length = float(np.hypot(*d))
+        ang = math.atan2(d[1], d[0])
+        rect = box(0.0, -0.5 * lines.spacing_m, length, 0.5 * lines.spacing_m)
+        cell = affinity.translate(affinity.rotate(rect, ang, origin=(0.0, 0.0), use_radians=True), a[0], a[1])
+        out.append(cell.intersection(area))
+    return out
+
+
+@dataclass(frozen=True)
+class LineCoverage:
+    """Coverage of one line's cell.
+
+    Attributes
+    ----------
+    covered : float
+        Fraction of the cell's area in the footprint (1 for an empty cell).
+    holidays_m : tuple of (float, float)
+        Uncovered intervals along the line, metres from its start, merged and sorted.
+    holiday_m2 : float
+        Uncovered area of the cell (holidays over ``min_holiday_m2`` only), m².
+    """
+
+    covered: float
+    holidays_m: tuple[tuple[float, float], ...]
+    holiday_m2: float
+
+
+def line_coverage(lines: SurveyLines, cells: list, footprint: Region | Polygon,
+                  min_holiday_m2: float = MIN_HOLIDAY_M2, indices: list[int] | None = None) -> list[LineCoverage]:
+    """Coverage of each line's cell (of ``indices``, default all) by ``footprint``."""
+    out = []
+    for i in range(len(lines)) if indices is None else indices:
+        cell = cells[i]
+        if cell.is_empty or cell.area <= 0:
+            out.append(LineCoverage(1.0, (), 0.0))
+            continue
+        gap = cell.difference(footprint)
+        parts = [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_holiday_m2]
+        a, b = lines.xy_m[i]
+        d = b - a
+        length = float(np.hypot(*d))
+        u = d / max(length, 1e-12)
+        spans = []
+        for g in parts:
+            c = np.asarray(g.exterior.coords) - a
+            s = c @ u
+            spans.append((max(0.0, float(s.min())), min(length, float(s.max()))))
+        merged: list[tuple[float, float]] = []
+        for lo, hi in sorted(spans):
+            if merged and lo <= merged[-1][1]:
+                merged[-1] = (merged[-1][0], max(merged[-1][1], hi))
+            else:
+                merged.append((lo, hi))
+        hol = float(sum(g.area for g in parts))
+        out.append(LineCoverage(1.0 - float(gap.area) / cell.area, tuple(merged), hol))
+    return out
+
+
+def holiday_polygons(area: Region, footprint: Region | Polygon, min_holiday_m2: float = MIN_HOLIDAY_M2) -> list[Polygon]:
+    """The parts of ``area`` the footprint misses, larger than ``min_holiday_m2``."""
+    gap = area.difference(footprint)
+    return [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_holiday_m2]
+
+
+def cross_track_stats(line_xy_m: np.ndarray, track_xy_m: np.ndarray, half_width_m: float) -> dict[str, float]:
+    """Signed cross-track distance (left of the line positive, m) of the track samples alongside a
+    line (within ``half_width_m`` of it, between its ends): count, mean, rms, largest absolute."""
+    a, b = np.asarray(line_xy_m, float)
+    d = b - a
+    length = float(np.hypot(*d))
+    u = d / max(length, 1e-12)
+    n = np.array([-u[1], u[0]])
+    rel = np.asarray(track_xy_m, float).reshape(-1, 2) - a
+    s, c = rel @ u, rel @ n
+    m = (s >= 0) & (s <= length) & (np.abs(c) <= half_width_m)
+    if not m.any():
+        return {"n": 0, "mean_m": 0.0, "rms_m": 0.0, "max_m": 0.0}
+    x = c[m]
+    return {"n": int(m.sum()), "mean_m": float(x.mean()), "rms_m": float(np.sqrt(np.mean(x * x))),
+            "max_m": float(np.abs(x).max())}
+
+
+__all__ = ["LineCoverage", "MAX_CURVATURE_1PM", "MIN_HOLIDAY_M2", "coverage_fraction", "cross_track_stats",
+           "holiday_polygons", "line_cells", "line_coverage", "swath_footprint", "track_curvature_1pm"]

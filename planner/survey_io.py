@@ -1,0 +1,225 @@
+"""Survey files: the area (GeoJSON), imported run-lines (GeoJSON or CSV), the plan written out.
+
+Area file: a GeoJSON Polygon, MultiPolygon, Feature or FeatureCollection in WGS-84
+``[lon, lat]``. A feature's ``properties.role`` says what it is: ``"area"`` (the default: to be
+mapped; holes are islands or exclusion zones), ``"water"`` (where the boats may sail; default
+the area) or ``"exclude"`` (taken out of both). A FeatureCollection may name a water file
+relative to itself in a top-level ``"water_file"`` member, and an ``"origin"``
+(``{"lat_deg", "lon_deg"}``) for the local frame; without one the frame is centred on the area.
+
+Run-lines: GeoJSON LineString features whose ``properties.line_id`` names them (the first and
+last positions are the line's start and end), or CSV with the header
+``line_id,start_lat,start_lon,end_lat,end_lon`` (degrees). Ids are kept as given (at most 32
+characters, unique). Errors name the file and the feature or row.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from shapely.ops import unary_union
+
+from planner.errors import MissionFileError, PlannerError
+from planner.geodesy import GeoOrigin, to_geodetic, to_local
+from planner.geofence import geofence_from_geojson, load_geofence
+from planner.survey_area import Region, SurveyLines, line_spacing_m
+
+#: Areas shipped in ``planner/data`` (name → file).
+BUNDLED_AREAS = {"limfjord": "limfjord_survey.geojson"}
+MAX_LINE_ID = 32
+MAX_LINES = 10_000
+CSV_HEADER = ("line_id", "start_lat", "start_lon", "end_lat", "end_lon")
+
+
+@dataclass(frozen=True)
+class SurveyArea:
+    """An area to map in the local frame at ``origin`` (m), the water around it, where it came from."""
+
+    origin: GeoOrigin
+    area: Region
+    water: Region
+    name: str = ""
+    source: str | None = None
+
+
+def resolve_area(source: str | Path) -> Path:
+    """The file an AREA argument names: an existing file, else a bundled area's name."""
+    p = Path(source)
+    if p.exists():
+        return p
+    if str(source) in BUNDLED_AREAS:
+        return Path(str(resources.files("planner.data").joinpath(BUNDLED_AREAS[str(source)])))
+    raise MissionFileError(f"{source}: no such area file, and not a bundled area "
+                           f"(bundled: {', '.join(sorted(BUNDLED_AREAS))})")
+
+
+def _read_json(p: Path) -> Any:
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise MissionFileError(f"{p}: cannot read: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise MissionFileError(f"{p}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
+
+
+def _lonlat_centre(doc: Any) -> GeoOrigin:
+    coords: list = []
+
+    def walk(x: Any) -> None:
+        if isinstance(x, list) and len(x) >= 2 and all(isinstance(c, (int, float)) for c in x[:2]):
+            coords.append(x[:2])
+        elif isinstance(x, list):
+            for y in x:
+                walk(y)
+        elif isinstance(x, dict):
+            for key in ("features", "geometry", "coordinates"):
+                if key in x:
+                    walk(x[key])
+
+    walk(doc)
+    arr = np.asarray(coords, float)
+    if not len(arr) or not np.isfinite(arr).all():
+        raise MissionFileError("area: no finite [lon, lat] positions")
+    lo, hi = arr.min(axis=0), arr.max(axis=0)
+    return GeoOrigin(float(0.5 * (lo[1] + hi[1])), float(0.5 * (lo[0] + hi[0])))
+
+
+def load_area(path: str | Path, origin: GeoOrigin | None = None) -> SurveyArea:
+    """Read an area file (see the module docstring) into the local frame at ``origin``."""
+    p = resolve_area(path)
+    doc = _read_json(p)
+    if not isinstance(doc, dict):
+        raise MissionFileError(f"{p}: not a GeoJSON object")
+    if origin is None:
+        if isinstance(doc.get("origin"), dict):
+            o = doc["origin"]
+            try:
+                origin = GeoOrigin(float(o["lat_deg"]), float(o["lon_deg"]))
+            except (KeyError, TypeError, ValueError, PlannerError) as exc:
+                raise MissionFileError(f"{p}: origin must be {{'lat_deg': ..., 'lon_deg': ...}}: {exc}") from exc
+        else:
+            origin = _lonlat_centre(doc)
+    feats = doc["features"] if doc.get("type") == "FeatureCollection" and isinstance(doc.get("features"), list) \
+        else [doc]
+    parts: dict[str, list] = {"area": [], "water": [], "exclude": []}
+    for i, f in enumerate(feats):
+        role = (f.get("properties") or {}).get("role", "area") if isinstance(f, dict) else "area"
+        if role not in parts:
+            raise MissionFileError(f"{p}: features[{i}]: role {role!r} must be one of {sorted(parts)}")
+        parts[role].append(geofence_from_geojson(f, origin, f"{p} features[{i}]"))
+    if not parts["area"]:
+        raise MissionFileError(f"{p}: no area feature (role 'area', the default)")
+    area = unary_union(parts["area"])
+    water = unary_union(parts["water"]) if parts["water"] else None
+    if isinstance(doc.get("water_file"), str):
+        fence = load_geofence(p.parent / doc["water_file"], origin)
+        water = fence if water is None else water.union(fence)
+    if water is None:
+        water = area
+    if parts["exclude"]:
+        cut = unary_union(parts["exclude"])
+        area, water = area.difference(cut), water.difference(cut)
+    area = area.intersection(water)
+    if area.is_empty or area.area <= 0:
+        raise MissionFileError(f"{p}: the area has no part inside the water")
+    name = str((feats[0].get("properties") or {}).get("name", "")) if isinstance(feats[0], dict) else ""
+    return SurveyArea(origin, area, water, name, str(p))
+
+
+def _line_id(value: Any, where: str, seen: set[str]) -> str:
+    if isinstance(value, bool) or not isinstance(value, (str, int)):
+        raise MissionFileError(f"{where}: line_id = {value!r} must be a string or an integer")
+    lid = str(value).strip()
+    if not lid or len(lid) > MAX_LINE_ID or any(c in lid for c in ",\n\r\0"):
+        raise MissionFileError(f"{where}: line_id = {value!r} must be 1..{MAX_LINE_ID} characters, no comma")
+    if lid in seen:
+        raise MissionFileError(f"{where}: line_id {lid!r} given twice")
+    seen.add(lid)
+    return lid
+
+
+def _degrees(values: list[Any], where: str) -> np.ndarray:
+    try:
+        arr = np.asarray(values, float)
+    except (TypeError, ValueError) as exc:
+        raise MissionFileError(f"{where}: coordinates must be numbers: {exc}") from exc
+    lat, lon = arr[..., 0], arr[..., 1]
+    if not (np.isfinite(arr).all() and (np.abs(lat) <= 90).all() and (np.abs(lon) <= 180).all()):
+        raise MissionFileError(f"{where}: latitude/longitude out of range or not finite")
+    return arr
+
+
+def import_run_lines(path: str | Path, origin: GeoOrigin, swath_m: float, overlap: float = 0.1) -> SurveyLines:
+    """Run-lines from a GeoJSON or CSV file (see the module docstring), in the local frame at ``origin``."""
+    p = Path(path)
+    seen: set[str] = set()
+    ids: list[str] = []
+    ends: list[np.ndarray] = []  # (2, 2) [lat, lon] each
+    if p.suffix.lower() == ".csv":
+        try:
+            rows = list(csv.reader(p.read_text(encoding="utf-8").splitlines()))
+        except OSError as exc:
+            raise MissionFileError(f"{p}: cannot read: {exc.strerror}") from exc
+        if not rows or tuple(c.strip() for c in rows[0]) != CSV_HEADER:
+            raise MissionFileError(f"{p}: the first row must be the header {','.join(CSV_HEADER)}")
+        for n, row in enumerate(rows[1:], 2):
+            if not any(c.strip() for c in row):
+                continue
+            where = f"{p} row {n}"
+            if len(row) != len(CSV_HEADER):
+                raise MissionFileError(f"{where}: expected {len(CSV_HEADER)} fields, got {len(row)}")
+            ids.append(_line_id(row[0], where, seen))
+            ends.append(_degrees([[row[1], row[2]], [row[3], row[4]]], where))
+    else:
+        doc = _read_json(p)
+        feats = doc.get("features") if isinstance(doc, dict) else None
+        if not isinstance(feats, list):
+            raise MissionFileError(f"{p}: expected a FeatureCollection of LineString features")
+        for i, f in enumerate(feats):
+            where = f"{p} features[{i}]"
+            geom = f.get("geometry") if isinstance(f, dict) else None
+            if not isinstance(geom, dict) or geom.get("type") != "LineString":
+                continue
+            props = f.get("properties") or {}
+            if "line_id" not in props:
+                raise MissionFileError(f"{where}: a run-line needs properties.line_id")
+            coords = geom.get("coordinates")
+            if not isinstance(coords, list) or len(coords) < 2:
+                raise MissionFileError(f"{where}: a run-line needs >= 2 positions")
+            ids.append(_line_id(props["line_id"], where, seen))
+            lonlat = _degrees([coords[0][:2], coords[-1][:2]], where)
+            ends.append(lonlat[:, ::-1])
+    if not ids:
+        raise MissionFileError(f"{p}: no run-lines")
+    if len(ids) > MAX_LINES:
+        raise MissionFileError(f"{p}: {len(ids)} run-lines, at most {MAX_LINES}")
+    deg = np.stack(ends)  # (K, 2, 2) [lat, lon]
+    x, y = to_local(deg[..., 0].ravel(), deg[..., 1].ravel(), origin)
+    xy = np.stack([x, y], axis=-1).reshape(-1, 2, 2)
+    d = xy[:, 1] - xy[:, 0]
+    if (np.hypot(d[:, 0], d[:, 1]) < 1e-3).any():
+        k = int(np.argmin(np.hypot(d[:, 0], d[:, 1])))
+        raise MissionFileError(f"{p}: run-line {ids[k]!r} has no length")
+    heading = float(np.mod(math.atan2(*np.mean(np.where((d[:, :1] < 0), -d, d), axis=0)[::-1]), math.pi))
+    try:
+        spacing = line_spacing_m(swath_m, overlap)
+    except PlannerError as exc:
+        raise MissionFileError(f"{p}: {exc}") from exc
+    return SurveyLines(tuple(ids), xy, np.arange(len(ids)), float(swath_m), spacing, heading)
+
+
+def lines_geodetic(lines: SurveyLines, origin: GeoOrigin) -> np.ndarray:
+    """Line ends as ``[[lat, lon], [lat, lon]]`` degrees, shape (K, 2, 2)."""
+    lat, lon = to_geodetic(lines.xy_m[..., 0].ravel(), lines.xy_m[..., 1].ravel(), origin)
+    return np.stack([lat, lon], axis=-1).reshape(-1, 2, 2)
+
+
+__all__ = ["BUNDLED_AREAS", "CSV_HEADER", "SurveyArea", "import_run_lines", "lines_geodetic", "load_area",
+           "resolve_area"]

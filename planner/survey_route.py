@@ -1,0 +1,324 @@
+"""One boat's survey route: its lines in order, joined by transits inside the water, planned.
+
+A line is sailed from a run-in point ``run_out`` metres before its start to a run-out point as
+far after its end, so the Euler-spiral turns (which cut the corners at the waypoints) end
+before the line starts and begin after it ends. Between lines the boat transits from one run-out
+point to the next run-in: straight when the segment stays in the water, else along the
+shortest path through a visibility graph whose nodes are the vertices of the water shrunk by
+the run-out (so the turns at them stay in the water). Two pieces of one row whose run-outs
+overlap (a gap shorter than two run-outs) are joined straight through the gap.
+
+:class:`Transits` answers distances between many points at once (what the allocator needs);
+:func:`route_waypoints` and :func:`plan_route` turn an ordered list of lines into waypoints and a
+:class:`~planner.path.PlannedPath` with the time at which each line starts and ends.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from scipy.sparse.csgraph import shortest_path
+from shapely.geometry import MultiPolygon, Polygon
+
+from planner.errors import PlannerGeometryError
+from planner.limits import VehicleLimits
+from planner.path import PlannedPath, plan_path
+from planner.survey_area import SurveyLines
+from planner.turns import turn_shape
+
+#: Largest number of visibility-graph nodes (vertices of the simplified water), for bounded time.
+MAX_NODES = 400
+
+
+def _rings(region: Polygon | MultiPolygon) -> list[np.ndarray]:
+    out = []
+    for poly in getattr(region, "geoms", [region]):
+        out.append(np.asarray(poly.exterior.coords)[:-1])
+        out += [np.asarray(r.coords)[:-1] for r in poly.interiors]
+    return out
+
+
+class Transits:
+    """Shortest transits inside the water (local frame, m).
+
+    Parameters
+    ----------
+    water : shapely Polygon or MultiPolygon
+        Where the boat may be (its path is checked against it).
+    margin_m : float
+        Nodes of the visibility graph lie on the water shrunk by this much (the turns at them
+        cut the corner towards the shore by less than this).
+    """
+
+    def __init__(self, water: Polygon | MultiPolygon, margin_m: float) -> None:
+        self.water = water
+        shapely.prepare(water)
+        inner = water.buffer(-margin_m)
+        # Coarse: the nodes may move inwards by up to half the margin, and legs between them stay
+        # long enough for the turns at both ends.
+        tol = max(1.0, 0.5 * margin_m)
+        nodes = np.concatenate(_rings(inner.simplify(tol))) if not inner.is_empty else np.empty((0, 2))
+        while len(nodes) > MAX_NODES:
+            tol *= 2.0
+            nodes = np.concatenate(_rings(inner.simplify(tol)))
+        self.nodes = nodes
+        n = len(nodes)
+        self._dist = np.zeros((0, 0))
+        self._pred = np.zeros((0, 0), dtype=int)
+        if n:
+            i, j = np.triu_indices(n, 1)
+            vis = self.visible(nodes[i], nodes[j])
+            w = np.full((n, n), np.inf)
+            d = np.hypot(*(nodes[i] - nodes[j]).T)
+            w[i[vis], j[vis]] = d[vis]
+            w[j[vis], i[vis]] = d[vis]
+            np.fill_diagonal(w, 0.0)
+            self._dist, self._pred = shortest_path(w, method="D", directed=False, return_predecessors=True)
+
+    def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether each straight segment ``a[k] → b[k]`` stays inside the water, shape (K,)."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        segs = shapely.linestrings(np.stack([a, b], axis=1))
+        same = np.hypot(*(a - b).T) < 1e-9
+        return same | shapely.covers(self.water, segs)
+
+    def distance_m(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Length of the shortest transit from each ``a[k]`` to ``b[k]``, m (inf if none), shape (K,)."""
+        a, b = np.atleast_2d(np.asarray(a, float)), np.atleast_2d(np.asarray(b, float))
+        out = np.hypot(*(a - b).T)
+        blocked = np.flatnonzero(~self.visible(a, b))
+        for k in blocked.tolist():
+            out[k] = self._via_nodes(a[k], b[k])[0]
+        return out
+
+    def _via_nodes(self, p: np.ndarray, q: np.ndarray) -> tuple[float, list[int]]:
+        n = len(self.nodes)
+        if n == 0:
+            return math.inf, []
+        vp = np.flatnonzero(self.visible(np.repeat(p[None], n, 0), self.nodes))
+        vq = np.flatnonzero(self.visible(self.nodes, np.repeat(q[None], n, 0)))
+        if not len(vp) or not len(vq):
+            return math.inf, []
+        dp = np.hypot(*(self.nodes[vp] - p).T)
+        dq = np.hypot(*(self.nodes[vq] - q).T)
+        total = dp[:, None] + self._dist[np.ix_(vp, vq)] + dq[None, :]
+        k = int(np.argmin(total))
+        best = float(total.flat[k])
+        if not math.isfinite(best):
+            return math.inf, []
+        a, b = int(vp[k // len(vq)]), int(vq[k % len(vq)])
+        chain = [b]
+        while chain[-1] != a:
+            chain.append(int(self._pred[a, chain[-1]]))
+        return best, chain[::-1]
+
+    def polyline(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Intermediate points of the shortest transit ``p → q`` (none when direct), shape (J, 2).
+
+        Raises
+        ------
+        PlannerGeometryError
+            When no transit inside the water joins them.
+        """
+        p, q = np.asarray(p, float), np.asarray(q, float)
+        if self.visible(p, q)[0]:
+            return np.empty((0, 2))
+        dist, chain = self._via_nodes(p, q)
+        if not math.isfinite(dist):
+            raise PlannerGeometryError(f"no transit inside the water from ({p[0]:.1f}, {p[1]:.1f}) m "
+                                       f"to ({q[0]:.1f}, {q[1]:.1f}) m")
+        return self.nodes[chain]
+
+
+def line_ends(lines: SurveyLines, forward: np.ndarray, run_out: float,
+              index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Run-in and run-out points of lines ``index`` (default all) sailed forwards (start → end)
+    or backwards (``forward`` per line of ``index``), shape (len(index), 2) each."""
+    xy = lines.xy_m if index is None else lines.xy_m[np.atleast_1d(index)]
+    fwd = np.broadcast_to(np.asarray(forward, bool), (len(xy),))
+    a = np.where(fwd[:, None], xy[:, 0], xy[:, 1])
+    b = np.where(fwd[:, None], xy[:, 1], xy[:, 0])
+    d = b - a
+    u = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+    return a - run_out * u, b + run_out * u
+
+
+def merges_straight(lines: SurveyLines, i: int, fi: bool, j: int, fj: bool, run_out: float) -> bool:
+    """Whether line ``j`` continues line ``i`` on the same row, same way, closer than two run-outs:
+    then the boat sails straight through the gap (no run-out, no turn)."""
+    if lines.row[i] != lines.row[j] or fi != fj:
+        return False
+    _, exit_i = line_ends(lines, fi, run_out, np.array([i]))
+    entry_j, _ = line_ends(lines, fj, run_out, np.array([j]))
+    end_i = lines.xy_m[i, 1 if fi else 0]
+    u = exit_i[0] - end_i
+    return float(np.dot(entry_j[0] - exit_i[0], u)) <= 0.0
+
+
+@dataclass(frozen=True)
+class Visit:
+    """One line in a boat's order: its index in the :class:`SurveyLines` and its direction."""
+
+    line: int
+    forward: bool
+
+
+def _square_ends(exit_: np.ndarray, entry: np.ndarray, d_next: np.ndarray, d_prev: np.ndarray,
+                 transits: Transits) -> tuple[np.ndarray, np.ndarray]:
+    """Lengthen a run-out or the next run-in so that a join between antiparallel lines is square.
+
+    Neighbouring lines of a slanted shore end at different places along the sweep; a diagonal
+    join would turn by more than 90° at one end, and that turn, longer than the run-out, would
+    eat into the line. Moving the nearer end out to the farther one's abeam makes both turns
+    90°, which the run-out holds (unless the longer run would leave the water: then as it was).
+    """
+    u = d_prev / max(float(np.hypot(*d_prev)), 1e-12)
+    w = d_next / max(float(np.hypot(*d_next)), 1e-12)
+    if float(np.dot(u, w)) > -0.98:
+        return exit_, entry
+    delta = float(np.dot(entry - exit_, u))
+    if delta > 0:
+        moved = exit_ + delta * u
+        return (moved, entry) if transits.visible(exit_, moved)[0] else (exit_, entry)
+    moved = entry - delta * u
+    return (exit_, moved) if transits.visible(moved, entry)[0] else (exit_, entry)
+
+
+def _fits(chain: np.ndarray, limits: VehicleLimits) -> bool:
+    """Whether every leg of the polyline ``chain`` holds the turns at its ends at the lowest speed."""
+    d = np.diff(chain, axis=0)
+    ell = np.hypot(d[:, 0], d[:, 1])
+    if (ell < 1e-6).any():
+        return False
+    th = np.arctan2(d[:, 1], d[:, 0])
+    eps = np.abs(np.angle(np.exp(1j * np.diff(th))))
+    if (eps > math.pi - 1e-6).any():
+        return False
+    t = turn_shape(eps, limits.min_speed_mps, limits.lateral_accel_mps2, limits.yaw_accel_radps2).tangent_m
+    need = np.concatenate([[0.0], t]) + np.concatenate([t, [0.0]])
+    return bool((need <= ell + 1e-9).all())
+
+
+def _approach(p: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, transits: Transits,
+              limits: VehicleLimits) -> list:
+    """Side points before a run-in the boat cannot turn onto from where it comes (it would head
+    back against the line, or is too close): the first of a few candidates off to either side
+    whose turns fit their legs and that stay in the water; none if the direct way fits."""
+    u = d / max(float(np.hypot(*d)), 1e-12)
+    start = entry + run_out * u
+    if _fits(np.stack([p, entry, start]), limits):
+        return []
+    n = np.array([-u[1], u[0]])
+    side = 1.0 if float(np.dot(p - entry, n)) >= 0 else -1.0
+    for scale in (2.0, 3.0, 1.5, 4.0):
+        for sgn in (side, -side):
+            q = entry - scale * run_out * u + sgn * scale * run_out * n
+            for extra in ([], [entry - scale * run_out * u]):
+                chain = np.stack([p, q, *extra, entry, start])
+                if _fits(chain, limits) and transits.visible(chain[:-2], chain[1:-1]).all():
+                    return [q, *extra]
+    return []
+
+
+def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, run_out: float,
+                    transits: Transits, limits: VehicleLimits | None = None) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Waypoints of a route from ``start_xy_m`` through ``visits``.
+
+    Returns
+    -------
+    waypoints : ndarray, shape (M, 2)
+    spans : list of (int, int)
+        For each visit, the indices of the waypoints between which its line is sailed (its
+        run-in and run-out points; a straight merge shares them with its neighbour).
+    """
+    pts: list[np.ndarray] = [np.asarray(start_xy_m, float)]
+    spans: list[tuple[int, int]] = []
+    prev: Visit | None = None
+    for v in visits:
+        entry, exit_ = line_ends(lines, v.forward, run_out, np.array([v.line]))
+        entry, exit_ = entry[0], exit_[0]
+        if prev is not None and merges_straight(lines, prev.line, prev.forward, v.line, v.forward, run_out):
+            pts.pop()  # the previous run-out: sail on through the gap
+            pts.pop()  # and the previous line's end
+            start_idx = len(pts) - 1
+        else:
+            if prev is not None:
+                pts[-1], entry = _square_ends(pts[-1], entry, exit_ - entry, pts[-1] - pts[-2], transits)
+            way = transits.polyline(pts[-1], entry)
+            if len(pts) >= 2 and prev is not None:  # leaving a line: the mirror image of arriving
+                target = way[0] if len(way) else entry
+                dep = _approach(target, pts[-1], pts[-2] - pts[-1], run_out, transits, limits or VehicleLimits())
+                if dep:
+                    pts.extend(dep[::-1])
+                    way = transits.polyline(pts[-1], entry)
+            pts.extend(way)
+            pts.extend(_approach(pts[-1], entry, exit_ - entry, run_out, transits, limits or VehicleLimits()))
+            if np.hypot(*(pts[-1] - entry)) > 1e-6:
+                pts.append(entry)
+            start_idx = len(pts)
+            # the line's own ends, collinear with the run-in and run-out: no turn there, and the
+            # planner fits the turns at the run-in and run-out inside them (slower if need be),
+            # so the whole line is sailed straight
+            pts.append(entry + run_out * (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12))
+        line_end = exit_ - run_out * (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12)
+        pts.extend([line_end, exit_])
+        spans.append((start_idx, len(pts) - 2))
+        prev = v
+    # A boat that starts right next to its first waypoint cannot turn there: head for the next.
+    drop = 0
+    while len(pts) - drop > 3 and not _fits(np.stack([pts[0], pts[1 + drop], pts[2 + drop]]), limits or VehicleLimits()) \
+            and transits.visible(pts[0], pts[2 + drop])[0] and all(a > 1 + drop for a, _ in spans):
+        drop += 1
+    if drop:
+        del pts[1:1 + drop]
+        spans = [(a - drop, b - drop) for a, b in spans]
+    return np.asarray(pts), spans
+
+
+def path_times_s(path: PlannedPath) -> np.ndarray:
+    """Time at every sub-waypoint of ``path`` flown at its speed reference, s, shape (M,)."""
+    ds = np.diff(path.s_m)
+    v = 0.5 * (path.speed_mps[1:] + path.speed_mps[:-1])
+    return np.concatenate([[0.0], np.cumsum(ds / v)])
+
+
+def waypoint_s_m(path: PlannedPath, index: int, tangent: bool, after: bool) -> float:
+    """Arc length at waypoint ``index`` of a planned open path: with ``tangent`` the end (``after``)
+    or start of its turn, else where the path passes the corner (the middle of the turn)."""
+    n = len(path.waypoints_xy_m)
+    if index <= 0:
+        return 0.0
+    if index >= n - 1:
+        return path.length_m
+    turn = path.turns[index - 1]
+    if not tangent:
+        return 0.5 * (turn.s_start_m + turn.s_end_m)
+    return turn.s_end_m if after else turn.s_start_m
+
+
+def plan_route(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, limits: VehicleLimits,
+               run_out: float, transits: Transits, spacing_m: float = 2.0
+               ) -> tuple[PlannedPath, np.ndarray, np.ndarray]:
+    """Plan a boat's route; returns the path and the time each visit's line starts and ends, s.
+
+    Raises
+    ------
+    PlannerError
+        When the waypoints cannot be joined by feasible turns (the planner's own checks).
+    """
+    wps, spans = route_waypoints(lines, visits, start_xy_m, run_out, transits, limits)
+    path = plan_path(wps, limits, spacing_m=spacing_m)
+    t = path_times_s(path)
+    t_start = np.empty(len(visits))
+    t_end = np.empty(len(visits))
+    for k, (a, b) in enumerate(spans):
+        t_start[k] = np.interp(waypoint_s_m(path, a, True, True), path.s_m, t)
+        t_end[k] = np.interp(waypoint_s_m(path, b, True, False), path.s_m, t)
+    return path, t_start, t_end
+
+
+__all__ = ["MAX_NODES", "Transits", "Visit", "line_ends", "merges_straight", "path_times_s", "plan_route",
+           "route_waypoints", "waypoint_s_m"]
