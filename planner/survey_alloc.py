@@ -293,4 +293,16 @@ def equal_split(lines: SurveyLines, boats: list[Boat], water: Region, clearance_
     return SurveyPlan(lines, tuple(plans), st.run_out, lower_bound_s(lines, boats, st), span, "equal split")
 
 
-__all__ = ["Boat", "BoatPlan", "SurveyPlan", "allocate", "equal_split", "lower_bound_s", "snake"]
+def start_positions(area: Region, water: Region, n: int, offset_m: float) -> list[tuple[float, float]]:
+    """``n`` start points spread along a ring ``offset_m`` outside the area, in the water (local, m):
+    where boats wait for a survey when nothing says where they are."""
+    ring = area.buffer(offset_m).exterior.intersection(water.buffer(-0.25 * offset_m))
+    parts = [g for g in getattr(ring, "geoms", [ring]) if g.length > 0]
+    if not parts:
+        c = area.representative_point()
+        return [(c.x, c.y)] * n
+    ring = max(parts, key=lambda g: g.length)
+    return [tuple(ring.interpolate(0.05 + 0.9 * k / max(n - 1, 1), normalized=True).coords[0]) for k in range(n)]
+
+
+__all__ = ["Boat", "BoatPlan", "start_positions", "SurveyPlan", "allocate", "equal_split", "lower_bound_s", "snake"]

@@ -221,5 +221,44 @@ def lines_geodetic(lines: SurveyLines, origin: GeoOrigin) -> np.ndarray:
     return np.stack([lat, lon], axis=-1).reshape(-1, 2, 2)
 
 
+def write_plan(plan: Any, origin: GeoOrigin, out_dir: str | Path) -> list[Path]:
+    """Write a :class:`~planner.survey_alloc.SurveyPlan`: ``boat_<vessel>.geojson`` (its path and its
+    lines with ``line_id``, ``order``, ``eta_s``) per boat and ``lines.csv``
+    (``line_id,boat,order,length_m,eta_s``: ``eta_s`` when the line is finished, s from the start)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    deg = lines_geodetic(plan.lines, origin)
+    length = plan.lines.length_m
+    rows = []
+    files = []
+    for b in plan.boats:
+        feats = []
+        if b.path is not None:
+            lat, lon = to_geodetic(b.path.x_m, b.path.y_m, origin)
+            feats.append({"type": "Feature", "properties": {"kind": "path", "boat": b.vessel,
+                                                           "length_m": round(b.length_m, 1),
+                                                           "duration_s": round(b.duration_s, 1)},
+                          "geometry": {"type": "LineString",
+                                       "coordinates": np.round(np.column_stack([lon, lat]), 7).tolist()}})
+        for k, v in enumerate(b.visits):
+            a, z = (deg[v.line, 0], deg[v.line, 1]) if v.forward else (deg[v.line, 1], deg[v.line, 0])
+            lid = plan.lines.ids[v.line]
+            feats.append({"type": "Feature", "properties": {"kind": "line", "line_id": lid, "boat": b.vessel,
+                                                           "order": k, "eta_s": round(float(b.t_end_s[k]), 1)},
+                          "geometry": {"type": "LineString", "coordinates": [[round(float(a[1]), 7), round(float(a[0]), 7)],
+                                                                             [round(float(z[1]), 7), round(float(z[0]), 7)]]}})
+            rows.append((lid, b.vessel, k, round(float(length[v.line]), 1), round(float(b.t_end_s[k]), 1)))
+        f = out / f"boat_{b.vessel}.geojson"
+        f.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
+        files.append(f)
+    f = out / "lines.csv"
+    with open(f, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(("line_id", "boat", "order", "length_m", "eta_s"))
+        w.writerows(sorted(rows, key=lambda r: (r[1], r[2])))
+    files.append(f)
+    return files
+
+
 __all__ = ["BUNDLED_AREAS", "CSV_HEADER", "SurveyArea", "import_run_lines", "lines_geodetic", "load_area",
-           "resolve_area"]
+           "resolve_area", "write_plan"]

@@ -1,0 +1,125 @@
+"""``oceano survey``: plan a fleet survey of an area and write each boat's share.
+
+AREA is a GeoJSON area file (format: :mod:`planner.survey_io`) or a bundled area's name
+(``limfjord``). Lines are ``--swath`` wide less ``--overlap``, in the minimum-width direction
+unless ``--line-heading`` is given, or imported with ``--lines FILE`` (GeoJSON with ``line_id``
+or CSV ``line_id,start_lat,start_lon,end_lat,end_lon``). They go to ``--boats N`` boats (vessel
+ids 1..N) or the ``--vessels`` listed, waiting on the water just outside the area, balanced by
+the time to finish. Prints per-boat length and time and the makespan (and the equal split's);
+``--out DIR`` writes ``boat_<id>.geojson`` per boat and ``lines.csv``; ``--plot`` a PNG.
+Exit status 1 with the planner's message on a bad file or an infeasible plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+COMMAND = "survey"
+HELP = "plan a fleet survey: lines over an area, shared by N boats by time to finish"
+
+
+def _vessels(text: str) -> list[int]:
+    try:
+        ids = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--vessels {text!r}: expected ids like 1,2,3") from None
+    if not ids or len(set(ids)) != len(ids) or any(not 1 <= i <= 254_254 for i in ids):
+        raise argparse.ArgumentTypeError(f"--vessels {text!r}: expected distinct vessel ids like 1,2,3")
+    return ids
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("area", metavar="AREA", help="GeoJSON area file or bundled area name (limfjord)")
+    who = parser.add_mutually_exclusive_group()
+    who.add_argument("--boats", type=int, default=None, metavar="N", help="number of boats (vessel ids 1..N; default 2)")
+    who.add_argument("--vessels", type=_vessels, metavar="IDS", help="vessel ids, comma-separated")
+    parser.add_argument("--swath", type=float, default=40.0, metavar="M", help="sensor swath width, m (default 40)")
+    parser.add_argument("--depth", type=float, metavar="M",
+                        help="constant depth, m: the swath is 2 depth tan(angle/2) (with --swath-angle)")
+    parser.add_argument("--swath-angle", type=float, default=120.0, metavar="DEG",
+                        help="multibeam swath angle with --depth, degrees (default 120)")
+    parser.add_argument("--overlap", type=float, default=0.1, metavar="F", help="swath overlap fraction (default 0.1)")
+    parser.add_argument("--line-heading", type=float, metavar="DEG",
+                        help="line direction, degrees clockwise from north (default: the narrowest way across)")
+    parser.add_argument("--lines", metavar="FILE", help="import run-lines (GeoJSON with line_id, or CSV)")
+    parser.add_argument("--geofence", metavar="FILE", help="GeoJSON water polygon the boats must stay in")
+    parser.add_argument("--out", metavar="DIR", help="write boat_<id>.geojson per boat and lines.csv here")
+    parser.add_argument("--plot", metavar="FILE.png", help="plot the area, lines, swaths and routes")
+
+
+def run(args: argparse.Namespace) -> int:
+    from planner.errors import PlannerError
+    from planner.geofence import load_geofence
+    from planner.survey_alloc import Boat, allocate, start_positions
+    from planner.survey_area import plan_lines, swath_from_depth_m
+    from planner.survey_io import import_run_lines, load_area, write_plan
+
+    ids = args.vessels or list(range(1, (args.boats or 2) + 1))
+    if args.boats is not None and not 1 <= args.boats <= 64:
+        print(f"oceano survey: --boats {args.boats}: expected 1..64", file=sys.stderr)
+        return 2
+    try:
+        area = load_area(args.area)
+        water = area.water if args.geofence is None else load_geofence(args.geofence, area.origin)
+        swath = args.swath if args.depth is None else swath_from_depth_m(args.depth, math.radians(args.swath_angle))
+        if args.lines:
+            lines = import_run_lines(args.lines, area.origin, swath, args.overlap)
+        else:
+            heading = None if args.line_heading is None else math.radians(90.0 - args.line_heading)
+            lines = plan_lines(area.area, swath, args.overlap, heading_rad=heading, water=water)
+        starts = start_positions(area.area, water, len(ids), 30.0)
+        plan = allocate(lines, [Boat(v, xy) for v, xy in zip(ids, starts)], water)
+    except (PlannerError, OSError) as exc:
+        print(f"oceano survey: {exc}", file=sys.stderr)
+        return 1
+    print(f"{area.name or area.source}: {len(lines)} lines, swath {swath:.1f} m, spacing {lines.spacing_m:.1f} m, "
+          f"heading {math.degrees(math.pi / 2 - lines.heading_rad) % 180:.1f}° from north")
+    for b in plan.boats:
+        print(f"  boat {b.vessel}: {len(b.visits)} lines, {b.length_m / 1000:.2f} km, {b.duration_s / 60:.1f} min")
+    print(f"makespan {plan.makespan_s / 60:.1f} min ({plan.method}); equal split {plan.equal_split_s / 60:.1f} min; "
+          f"lower bound {plan.lower_bound_s / 60:.1f} min")
+    if args.out:
+        files = write_plan(plan, area.origin, args.out)
+        print(f"wrote {len(files)} files to {args.out}")
+    if args.plot:
+        _plot(area, water, plan, args.plot)
+        print(f"plot: {args.plot}")
+    return 0
+
+
+def _plot(area, water, plan, filename: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from planner.survey_cover import swath_footprint
+
+    fig, ax = plt.subplots(figsize=(9, 6))
+    for geom, style in ((water, dict(fc="#dcecf7", ec="#5a8bb0")), (area.area, dict(fc="#fff6d5", ec="#b08a00"))):
+        for poly in getattr(geom, "geoms", [geom]):
+            ax.fill(*poly.exterior.xy, **style, lw=0.8)
+            for hole in poly.interiors:
+                ax.fill(*hole.xy, fc="white", ec=style["ec"], lw=0.8)
+    colours = plt.cm.tab10.colors
+    for k, b in enumerate(plan.boats):
+        if b.path is None:
+            continue
+        c = colours[k % len(colours)]
+        fp = swath_footprint(np.column_stack([b.path.x_m, b.path.y_m]), plan.lines.swath_m, b.path.curvature_1pm)
+        for poly in getattr(fp, "geoms", [fp]):
+            ax.fill(*poly.exterior.xy, fc=c, alpha=0.15, lw=0)
+        ax.plot(b.path.x_m, b.path.y_m, color=c, lw=0.9, label=f"boat {b.vessel}: {b.duration_s / 60:.0f} min")
+    x0, y0, x1, y1 = area.area.buffer(80.0).bounds
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east, m")
+    ax.set_ylabel("north, m")
+    ax.set_title(f"{len(plan.lines)} lines, makespan {plan.makespan_s / 60:.1f} min")
+    ax.legend(loc="best", fontsize=8)
+    fig.savefig(filename, dpi=120, bbox_inches="tight")
+    plt.close(fig)
