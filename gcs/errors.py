@@ -17,6 +17,7 @@ Each class is also the built-in it resembles, so a caller may catch either::
     ├── StandardError(RuntimeError)      a stock boat refused or failed a request
     │   └── StandardTimeout(TimeoutError)
     ├── DemoError(RuntimeError)          a demo process failed to start or died
+    ├── SurveyError(ValueError)          a fleet survey that cannot be planned or restored
     └── BusError                         the Zenoh side
         ├── BusConfigError(ValueError)
         ├── BusOpenError(ConnectionError)
@@ -101,6 +102,10 @@ class StandardTimeout(StandardError, TimeoutError):
 
 class DemoError(GcsError, RuntimeError):
     """A demo process failed to start or died; names it and shows its last output."""
+
+
+class SurveyError(GcsError, ValueError):
+    """A fleet survey that cannot be planned, reallocated or restored from its record."""
 
 
 class BusError(GcsError):

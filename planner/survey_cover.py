@@ -28,27 +28,36 @@ MAX_CURVATURE_1PM = 5e-3
 MIN_HOLIDAY_M2 = 1.0
 
 
-def track_curvature_1pm(xy_m: np.ndarray, baseline_m: float = 10.0) -> np.ndarray:
+def track_curvature_1pm(xy_m: np.ndarray, baseline_m: float = 15.0) -> np.ndarray:
     """Unsigned curvature along a sampled track, 1/m, shape (M,), robust to position noise.
 
-    At each sample, the angle between the chord from ``baseline_m`` back along the track and the
-    chord to ``baseline_m`` ahead, over the baseline (a sample nearer an end uses what there is;
-    a track that stands still has curvature 0).
+    At each sample, the change of direction between two consecutive chords ``baseline_m`` long
+    behind it, and the same ahead of it, over the baseline; the smaller of the two. Long chords
+    average the position noise out (0.3 m of noise reads as ~0.003 1/m), and the one-sided
+    estimates keep the end of a line straight although a turn follows it. Where a side has not
+    two chords' worth of track, that side counts as straight.
     """
     xy = np.asarray(xy_m, float)
-    out = np.zeros(len(xy))
-    if len(xy) < 3:
-        return out
+    n = len(xy)
+    if n < 3:
+        return np.zeros(n)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    back = np.clip(np.searchsorted(s, s - baseline_m, side="right") - 1, 0, len(xy) - 1)
-    ahead = np.clip(np.searchsorted(s, s + baseline_m, side="left"), 0, len(xy) - 1)
-    d1 = xy - xy[back]
-    d2 = xy[ahead] - xy
-    l1, l2 = np.hypot(*d1.T), np.hypot(*d2.T)
-    ok = (l1 > 1e-6) & (l2 > 1e-6)
-    ang = np.abs(np.arctan2(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0], (d1 * d2).sum(axis=1)))
-    out[ok] = ang[ok] / (0.5 * (l1[ok] + l2[ok]))
-    return out
+
+    def at(offset: float) -> np.ndarray:
+        return np.clip(np.searchsorted(s, s + offset, side="left" if offset > 0 else "right")
+                       - (0 if offset > 0 else 1), 0, n - 1)
+
+    def bend(i0: np.ndarray, i1: np.ndarray, i2: np.ndarray) -> np.ndarray:
+        d1, d2 = xy[i1] - xy[i0], xy[i2] - xy[i1]
+        l1, l2 = np.hypot(*d1.T), np.hypot(*d2.T)
+        ok = (l1 > 0.5 * baseline_m) & (l2 > 0.5 * baseline_m)
+        ang = np.abs(np.arctan2(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0], (d1 * d2).sum(axis=1)))
+        return np.where(ok, ang / np.maximum(0.5 * (l1 + l2), 1e-9), 0.0)
+
+    here = np.arange(n)
+    behind = bend(at(-2 * baseline_m), at(-baseline_m), here)
+    ahead = bend(here, at(baseline_m), at(2 * baseline_m))
+    return np.minimum(behind, ahead)
 
 
 def swath_footprint(xy_m: np.ndarray, swath_m: float, curvature_1pm: np.ndarray | None = None,

@@ -31,6 +31,8 @@ MAX_WAYPOINTS = 2_000
 MAX_TEXT = 4_096
 MIN_RATE_HZ, MAX_RATE_HZ = 0.1, 50.0
 MIN_CYCLE_S, MAX_CYCLE_S = 0.1, 10.0
+MAX_SURVEY_VESSELS = 64
+SURVEY_ACTIONS = ("start", "status", "reallocate", "stop")
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,10 @@ class Arg:
             return f"a string of at most {MAX_TEXT} characters"
         if self.kind == "point":
             return f"[x_m, y_m], each in [{-MAX_OFFSET_M:g}, {MAX_OFFSET_M:g}] m"
+        if self.kind == "vessels":
+            return f"[id, ...]: 1 to {MAX_SURVEY_VESSELS} distinct vessel ids"
+        if self.kind == "choice":
+            return f"one of {', '.join(SURVEY_ACTIONS)}"
         return f"[[x_m, y_m], ...]: 1 to {MAX_WAYPOINTS} points, each in [{-MAX_OFFSET_M:g}, {MAX_OFFSET_M:g}] m"
 
 
@@ -87,6 +93,15 @@ def _batch_fits(args: dict) -> None:
                            "a batch holds at most 255", "set_rates", "rate_hz")
 
 
+def _survey_args(args: dict) -> None:
+    action = args.get("action", "start")
+    if action == "start" and ("area" not in args or "vessels" not in args):
+        raise CommandError("survey: start needs 'area' and 'vessels'", "survey", "area" if "area" not in args else
+                           "vessels")
+    if "id" in args and (len(args["id"]) > 64 or any(c in args["id"] for c in "/*$?#")):
+        raise CommandError(f"survey: id={_short(args['id'])}: 1..64 characters, none of '/*$?#'", "survey", "id")
+
+
 VERBS: dict[str, Verb] = {v.name: v for v in (
     Verb("status", "the fleet: vessels, link plans, counters (one vessel with `vessel`)",
          (_vessel("only this vessel", required=False),)),
@@ -101,6 +116,18 @@ VERBS: dict[str, Verb] = {v.name: v for v in (
     Verb("start", "arm and switch to AUTO", (_vessel(),)),
     Verb("hold", "switch to HOLD (keep station)", (_vessel(),)),
     Verb("resume", "switch back to AUTO", (_vessel(),)),
+    Verb("survey", "a fleet survey: start it on vessels, its status, reallocate its lines, stop it",
+         (Arg("action", "choice", "what to do (default start)"),
+          Arg("id", "text", "the survey's name (default 'survey')"),
+          Arg("area", "text", "an area file (GeoJSON) on the GCS host, or a bundled area (limfjord)"),
+          Arg("vessels", "vessels", "the vessels that sail it (start; reallocate: default the survey's)"),
+          Arg("swath_m", "number", "sensor swath width (m)", lo=0.5, hi=2_000.0),
+          Arg("depth_m", "number", "constant depth: the swath is 2 depth tan(angle/2) (m)", lo=0.1, hi=11_000.0),
+          Arg("swath_angle_deg", "number", "multibeam swath angle with depth_m (degrees)", lo=1.0, hi=179.0),
+          Arg("overlap", "number", "swath overlap fraction", lo=0.0, hi=0.9),
+          Arg("line_heading_deg", "number", "line direction, degrees clockwise from north", lo=-360.0, hi=360.0),
+          Arg("lines", "text", "run-lines to import (GeoJSON with line_id, or CSV) on the GCS host")),
+         _survey_args),
     Verb("set_rates", "telemetry rate and cycle of every network's link plan (fleet-wide: no vessel)",
          (Arg("rate_hz", "number", "samples per second per vessel", lo=MIN_RATE_HZ, hi=MAX_RATE_HZ),
           Arg("cycle_s", "number", "time-division cycle (s)", lo=MIN_CYCLE_S, hi=MAX_CYCLE_S)),
@@ -152,6 +179,20 @@ def _convert(verb: str, arg: Arg, value: Any) -> Any:
         return value
     if arg.kind == "point":
         return _point(verb, arg, value)
+    if arg.kind == "choice":
+        if value not in SURVEY_ACTIONS:
+            raise CommandError(f"{verb}: {arg.name}={_short(value)}: expected {arg.allowed()}", verb, arg.name)
+        return value
+    if arg.kind == "vessels":
+        if not isinstance(value, (list, tuple)) or not 1 <= len(value) <= MAX_SURVEY_VESSELS:
+            raise CommandError(f"{verb}: {arg.name}={_short(value)}: expected {arg.allowed()}", verb, arg.name)
+        try:
+            ids = [check_vessel(v) for v in value]
+        except VesselIdError:
+            raise CommandError(f"{verb}: {arg.name}={_short(value)}: expected {arg.allowed()}", verb, arg.name) from None
+        if len(set(ids)) != len(ids):
+            raise CommandError(f"{verb}: {arg.name}={_short(value)}: expected {arg.allowed()}", verb, arg.name)
+        return ids
     if not isinstance(value, (list, tuple)) or not 1 <= len(value) <= MAX_WAYPOINTS:
         n = len(value) if isinstance(value, (list, tuple)) else type(value).__name__
         raise CommandError(f"{verb}: {arg.name}: {n} given: expected {arg.allowed()}", verb, arg.name)

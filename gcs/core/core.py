@@ -97,6 +97,8 @@ class GcsCore:
         self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
                         "not_in_roster": 0, "reserved_sysid": 0}
         self.transmitter = Transmitter(self.registry, self.keys, config.timing, self.stats)
+        #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> (args, now_s) -> (reply, actions).
+        self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
 
     # -------------------------------------------------------------------- links
     def add_link(self, name: str, datagram: bool = True, network: int = 0, accept_unsigned: bool = False) -> None:
@@ -633,7 +635,10 @@ class GcsCore:
         self.stats["commands"] += 1
         try:
             verb, args = validate(request)
-            return getattr(self, f"_cmd_{verb.name}")(args, now_s)
+            handler = self.verb_handlers.get(verb.name) or getattr(self, f"_cmd_{verb.name}", None)
+            if handler is None:
+                raise CommandError(f"{verb.name}: not served by this GCS", verb.name, "verb")
+            return handler(args, now_s)
         except CommandError:
             self.stats["command_errors"] += 1
             raise

@@ -1,0 +1,268 @@
+"""The GCS's book of one fleet survey: who sails which line, what the tracks have covered (sans-IO).
+
+:class:`SurveyBook` holds the area, the lines and their owners, and each boat's fused track
+(decimated to a point every :data:`TRACK_STEP_M`, at most :data:`MAX_TRACK_POINTS` a boat). From
+the tracks it builds the swath footprint (:func:`planner.survey_cover.swath_footprint`, turns
+excluded) and from that each line's state:
+
+- ``done``: its cell (the band ``spacing_m`` wide around it) is covered but for holidays smaller
+  than :data:`DONE_HOLIDAY_FRACTION` of it;
+- ``running``: not done, and its owner is inside its cell now;
+- ``partial``: some of it covered, holidays left (they are re-queued as sub-lines);
+- ``pending``: nothing of it covered yet.
+
+:meth:`SurveyBook.allocate` (the first plan, and every reallocation: a boat lost, stopped or
+joined) gives what is left, whole pending lines and the holidays of partial ones, to the boats
+named, by the planner's makespan allocation; nothing done is sailed again. Nothing here does
+I/O or reads a clock: the caller feeds positions and says when to update.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from planner import VehicleLimits
+from planner.survey_alloc import Boat, allocate
+from planner.survey_area import MIN_LINE_M, Region, SurveyLines
+from planner.survey_cover import cross_track_stats, line_cells, line_coverage, swath_footprint
+
+from ..errors import SurveyError
+
+LINE_STATES = ("pending", "running", "partial", "done")
+#: Track decimation: a point is kept once the boat is this far from the last kept one, m.
+TRACK_STEP_M = 1.0
+#: Bound on each boat's stored track (a 400 km survey line budget at 1 m steps).
+MAX_TRACK_POINTS = 400_000
+#: A line is done when its holidays add up to less than this fraction of its cell.
+DONE_HOLIDAY_FRACTION = 0.005
+#: A holiday shorter than this along its line is not worth a line of its own, m.
+MIN_REQUEUE_M = 2.0
+#: A fused track maps while it turns less than this, 1/m (a 100 m radius): looser than the plan's
+#: threshold, since 0.3 m of position noise over the 10 m chords reads as ~0.004 1/m of curvature.
+TRACK_MAX_CURVATURE_1PM = 0.01
+#: Track points kept before the new ones when the footprint is extended (the curvature estimate
+#: looks 10 m back), so a straight run crossing two updates maps without a seam.
+CONTEXT_POINTS = 16
+
+
+@dataclass
+class Line:
+    """One survey line: id, ends (local ENU, m), owner and place in its order, state, figures."""
+
+    line_id: str
+    xy_m: np.ndarray  # (2, 2)
+    vessel: int | None = None
+    order: int = -1
+    state: str = "pending"
+    covered: float = 0.0
+    holidays_m: tuple[tuple[float, float], ...] = ()
+    cross_track: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """A boat's new route: its waypoints (local ENU, m) and the line ids in the order sailed."""
+
+    vessel: int
+    waypoints_xy_m: np.ndarray
+    line_ids: tuple[str, ...]
+    duration_s: float
+
+
+class SurveyBook:
+    """One survey (see the module docstring).
+
+    Parameters
+    ----------
+    survey_id : str
+    area, water : shapely Polygon or MultiPolygon, local ENU (m)
+    lines : SurveyLines
+    limits : VehicleLimits
+        Of the boats that sail it.
+    """
+
+    def __init__(self, survey_id: str, area: Region, water: Region, lines: SurveyLines,
+                 limits: VehicleLimits = VehicleLimits()) -> None:
+        if not survey_id or len(survey_id) > 64 or any(c in survey_id for c in "/*$?#"):
+            raise SurveyError(f"survey id {survey_id!r}: 1..64 characters, none of '/*$?#'")
+        self.survey_id = survey_id
+        self.area = area
+        self.water = water
+        self.lines = lines
+        self.limits = limits
+        self.book = {lid: Line(lid, lines.xy_m[i].copy()) for i, lid in enumerate(lines.ids)}
+        self._cells = line_cells(lines, area)
+        self._index = lines.index()
+        self.tracks: dict[int, list[tuple[float, float]]] = {}
+        self._fresh: dict[int, int] = {}  # vessel -> index of its first point not yet in the footprint
+        self.footprint: Region | Polygon = Polygon()
+        self.position: dict[int, tuple[float, float]] = {}
+        self.boats: set[int] = set()  # the boats that have lines now
+        self.reallocations = 0
+        self.stats = {"positions": 0, "refused_positions": 0, "updates": 0}
+
+    # ------------------------------------------------------------- allocation
+    def remaining(self) -> SurveyLines | None:
+        """What is left to sail: pending lines whole, the holidays of partial ones as sub-lines
+        (ids ``<line>/<k>``); None when every line is done."""
+        ids, xy, rows = [], [], []
+        for i, lid in enumerate(self.lines.ids):
+            ln = self.book[lid]
+            if ln.state == "done":
+                continue
+            length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
+            whole = len(ln.holidays_m) == 1 and ln.holidays_m[0][1] - ln.holidays_m[0][0] >= length - MIN_REQUEUE_M
+            if ln.covered <= 0.01 or not ln.holidays_m or whole:  # a neighbour's overlap is no start
+                ids.append(lid)
+                xy.append(ln.xy_m)
+                rows.append(self.lines.row[i])
+                continue
+            a, b = ln.xy_m
+            u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
+            for k, (s0, s1) in enumerate(ln.holidays_m):
+                if s1 - s0 < max(MIN_REQUEUE_M, MIN_LINE_M):
+                    continue
+                ids.append(f"{lid}/{k + 1}")
+                xy.append(np.stack([a + s0 * u, a + s1 * u]))
+                rows.append(self.lines.row[i])
+        if not ids:
+            return None
+        return SurveyLines(tuple(ids), np.asarray(xy), np.asarray(rows, float), self.lines.swath_m,
+                           self.lines.spacing_m, self.lines.heading_rad)
+
+    def allocate(self, boats: dict[int, tuple[float, float]]) -> list[Assignment]:
+        """Give what is left to ``boats`` (vessel id → position, local m), balancing makespan.
+
+        Raises
+        ------
+        SurveyError
+            No boat, or the planner cannot plan the routes (its message).
+        """
+        if not boats:
+            raise SurveyError(f"survey {self.survey_id}: no boat to sail what is left")
+        left = self.remaining()
+        for ln in self.book.values():
+            if ln.state != "done":
+                ln.vessel, ln.order = None, -1
+        self.boats = set(boats)
+        if left is None:
+            return []
+        from planner.errors import PlannerError
+
+        try:
+            plan = allocate(left, [Boat(v, tuple(map(float, xy)), self.limits) for v, xy in sorted(boats.items())],
+                            self.water)
+        except PlannerError as exc:
+            raise SurveyError(f"survey {self.survey_id}: cannot plan what is left: {exc}") from exc
+        out = []
+        for b in plan.boats:
+            ids = tuple(left.ids[v.line] for v in b.visits)
+            for k, lid in enumerate(ids):
+                ln = self.book[lid.split("/")[0]]
+                if ln.vessel is None:
+                    ln.vessel, ln.order = b.vessel, k
+            if b.path is not None:
+                out.append(Assignment(b.vessel, np.asarray(b.path.waypoints_xy_m), ids, b.duration_s))
+        self.boats = {a.vessel for a in out}
+        return out
+
+    def lines_of(self, vid: int) -> list[str]:
+        """Line ids (not done) that boat ``vid`` holds, in its order."""
+        mine = [ln for ln in self.book.values() if ln.vessel == vid and ln.state != "done"]
+        return [ln.line_id for ln in sorted(mine, key=lambda ln: ln.order)]
+
+    # ------------------------------------------------------------- tracking
+    def observe(self, vid: int, x_m: float, y_m: float) -> None:
+        """A fused position of boat ``vid`` (local ENU, m); kept when it moved by ``TRACK_STEP_M``."""
+        if not (isinstance(x_m, (int, float)) and isinstance(y_m, (int, float))
+                and math.isfinite(x_m) and math.isfinite(y_m) and abs(x_m) < 1e6 and abs(y_m) < 1e6):
+            self.stats["refused_positions"] += 1
+            return
+        self.stats["positions"] += 1
+        self.position[vid] = (float(x_m), float(y_m))
+        track = self.tracks.setdefault(vid, [])
+        if track and math.hypot(x_m - track[-1][0], y_m - track[-1][1]) < TRACK_STEP_M:
+            return
+        if len(track) >= MAX_TRACK_POINTS:
+            self.stats["refused_positions"] += 1
+            return
+        track.append((float(x_m), float(y_m)))
+
+    def update(self) -> list[str]:
+        """Extend the footprint with the new track, update the lines it touches; their ids."""
+        self.stats["updates"] += 1
+        pieces = []
+        for vid, track in self.tracks.items():
+            first = self._fresh.get(vid, 0)
+            if len(track) - first < 2 and first:
+                continue
+            lo = max(0, first - CONTEXT_POINTS)
+            xy = np.asarray(track[lo:], float)
+            if len(xy) >= 2:
+                pieces.append(swath_footprint(xy, self.lines.swath_m, max_curvature_1pm=TRACK_MAX_CURVATURE_1PM))
+            self._fresh[vid] = max(len(track) - 1, 0)
+        touched: set[int] = set()
+        if pieces:
+            new = shapely.union_all(pieces)
+            if not new.is_empty:
+                self.footprint = self.footprint.union(new)
+                hits = shapely.intersects(np.array(self._cells, dtype=object), new)
+                touched = set(np.flatnonzero(hits).tolist())
+        for lid, ln in self.book.items():  # running follows the boats even without new coverage
+            if ln.state != "done" and ln.vessel is not None and ln.vessel in self.position:
+                touched.add(self._index[lid])
+        changed = []
+        if touched:
+            idx = sorted(touched)
+            for i, cov in zip(idx, line_coverage(self.lines, self._cells, self.footprint, indices=idx)):
+                lid = self.lines.ids[i]
+                ln = self.book[lid]
+                before = (ln.state, round(ln.covered, 4))
+                self._set_state(i, ln, cov)
+                if (ln.state, round(ln.covered, 4)) != before:
+                    changed.append(lid)
+        return changed
+
+    def _set_state(self, i: int, ln: Line, cov) -> None:
+        cell = self._cells[i]
+        ln.covered, ln.holidays_m = cov.covered, cov.holidays_m
+        if cell.is_empty or cov.holiday_m2 <= DONE_HOLIDAY_FRACTION * cell.area:
+            ln.state, ln.holidays_m = "done", ()
+        else:
+            here = self.position.get(ln.vessel) if ln.vessel is not None else None
+            if here is not None and cell.buffer(1.0).contains(shapely.Point(here)):
+                ln.state = "running"
+            else:
+                ln.state = "partial" if cov.covered > 0.01 else "pending"
+        if ln.vessel is not None and ln.vessel in self.tracks:
+            tr = np.asarray(self.tracks[ln.vessel], float)
+            ln.cross_track = cross_track_stats(ln.xy_m, tr, 0.5 * self.lines.spacing_m)
+
+    # ------------------------------------------------------------- figures
+    def coverage(self) -> float:
+        """Fraction of the area inside the footprint (0..1)."""
+        return float(self.area.intersection(self.footprint).area / self.area.area)
+
+    def counts(self) -> dict[str, int]:
+        out = dict.fromkeys(LINE_STATES, 0)
+        for ln in self.book.values():
+            out[ln.state] += 1
+        return out
+
+    @property
+    def complete(self) -> bool:
+        return all(ln.state == "done" for ln in self.book.values())
+
+    def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
+        """Uncovered parts of the area larger than ``min_m2``."""
+        gap = self.area.difference(self.footprint)
+        return [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_m2]
+
+
+__all__ = ["Assignment", "DONE_HOLIDAY_FRACTION", "LINE_STATES", "Line", "MAX_TRACK_POINTS", "SurveyBook",
+           "TRACK_STEP_M"]

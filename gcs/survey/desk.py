@@ -1,0 +1,206 @@
+"""The survey desk: a fleet survey as an assignment of the GCS core (sans-IO glue).
+
+:class:`SurveyDesk` owns the surveys (:class:`~gcs.survey.book.SurveyBook`, one per id) and talks
+to a :class:`gcs.core.GcsCore`: ``command`` runs the ``survey`` verb (start a survey on some
+vessels, report it, reallocate it, stop it), ``on_action`` reads the core's actions (fused states
+feed the tracks; a vessel lost or found again is a boat leaving or joining), and ``tick`` updates
+the coverage every ``update_period_s`` and, with the ``auto`` policy, gives a lost boat's lines
+to the others (and a share back to a boat that came back). Routes go to the boats through the
+core's own ``assign_path`` and ``start``, so they are checked like any operator path.
+
+It returns what to publish as ``(survey id, kind, payload)`` with kind ``plan``, ``lines`` or
+``coverage``, and marks itself ``dirty`` when its durable record changed (:mod:`gcs.store`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..core import Alive, CommandError, Publish
+from ..errors import SurveyError
+from .book import SurveyBook
+from .record import coverage_payload, lines_payload, plan_payload
+
+POLICIES = ("auto", "manual")
+
+
+@dataclass(frozen=True)
+class DeskConfig:
+    """How the desk reacts: ``policy`` ``auto`` reallocates on a boat lost or back, ``manual``
+    waits for the operator's ``survey action=reallocate``; coverage is updated every
+    ``update_period_s`` (s)."""
+
+    policy: str = "auto"
+    update_period_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise SurveyError(f"survey policy {self.policy!r}: expected one of {POLICIES}")
+        if not (math.isfinite(self.update_period_s) and 0.1 <= self.update_period_s <= 600):
+            raise SurveyError(f"survey update_period_s = {self.update_period_s!r}: expected 0.1..600 s")
+
+
+class SurveyDesk:
+    """The GCS's surveys (see the module docstring)."""
+
+    def __init__(self, core, config: DeskConfig = DeskConfig()) -> None:
+        self.core = core
+        self.config = config
+        self.surveys: dict[str, SurveyBook] = {}
+        self.lost: set[int] = set()
+        self.dirty: set[str] = set()
+        self._next_update_s = -math.inf
+        self._out: list[tuple[str, str, dict]] = []
+        self._back: set[int] = set()  # boats found again since the last tick
+        self.stats = {"reallocations": 0, "assign_errors": 0}
+
+    # ------------------------------------------------------------ commands
+    def command(self, args: dict, now_s: float) -> tuple[dict, list]:
+        """The ``survey`` verb (arguments checked by :mod:`gcs.core.commands`); raises CommandError."""
+        action = args.get("action", "start")
+        sid = args.get("id", "survey")
+        if action == "start":
+            return self._start(sid, args, now_s)
+        book = self.surveys.get(sid)
+        if book is None:
+            raise CommandError(f"survey: no survey {sid!r} (surveys: {sorted(self.surveys) or 'none'})",
+                               "survey", "id")
+        if action == "status":
+            return self.status(book), []
+        if action == "reallocate":
+            vids = args.get("vessels")
+            boats = sorted(vids) if vids else sorted(book.boats - self.lost)
+            actions = self._reallocate(book, boats, now_s)
+            return self.status(book), actions
+        # stop: every boat of the survey holds station; the record stays (start again to resume)
+        actions = []
+        for vid in sorted(book.boats):
+            if vid in self.core.vessels:
+                actions += self.core.set_mode(vid, 4)
+        book.boats = set()
+        self.dirty.add(sid)
+        return self.status(book), actions
+
+    def _start(self, sid: str, args: dict, now_s: float) -> tuple[dict, list]:
+        from planner.errors import PlannerError
+        from planner.survey_area import plan_lines, swath_from_depth_m
+        from planner.survey_io import import_run_lines, load_area
+
+        if sid in self.surveys and self.surveys[sid].boats:
+            raise CommandError(f"survey: {sid!r} is under way (stop it first, or reallocate)", "survey", "id")
+        vids = sorted(args.get("vessels") or [])
+        if not vids:
+            raise CommandError("survey: needs vessels: the vessel ids that sail it", "survey", "vessels")
+        missing = [v for v in vids if self._position(v) is None]
+        if missing:
+            raise CommandError(f"survey: vessel(s) {missing} have no position yet", "survey", "vessels")
+        if sid in self.surveys:  # resume a stopped survey on these boats
+            return self.status(self.surveys[sid]), self._reallocate(self.surveys[sid], vids, now_s)
+        try:
+            area = load_area(args["area"], self.core.config.origin)
+            swath = args.get("swath_m", 40.0)
+            if "depth_m" in args:
+                swath = swath_from_depth_m(args["depth_m"], math.radians(args.get("swath_angle_deg", 120.0)))
+            overlap = args.get("overlap", 0.1)
+            if "lines" in args:
+                lines = import_run_lines(args["lines"], self.core.config.origin, swath, overlap)
+            else:
+                heading = args.get("line_heading_deg")
+                lines = plan_lines(area.area, swath, overlap, water=area.water, limits=self.core.config.limits,
+                                   heading_rad=None if heading is None else math.radians(90.0 - heading))
+            book = SurveyBook(sid, area.area, area.water, lines, self.core.config.limits)
+        except (PlannerError, SurveyError, OSError) as exc:
+            raise CommandError(f"survey: {exc}", "survey", "area") from exc
+        actions = self._reallocate(book, vids, now_s)
+        self.surveys[sid] = book
+        self._out.append((sid, "plan", plan_payload(book)))
+        return self.status(book), actions
+
+    def _position(self, vid: int) -> tuple[float, float] | None:
+        v = self.core.vessels.get(vid)
+        if v is None or v.fused is None:
+            return None
+        return float(v.fused.x_m), float(v.fused.y_m)
+
+    def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float) -> list:
+        boats = {v: p for v in vids if (p := self._position(v)) is not None}
+        book.update()
+        try:
+            plan = book.allocate(boats)
+        except SurveyError as exc:
+            raise CommandError(str(exc), "survey", "vessels") from exc
+        actions = []
+        for a in plan:
+            try:
+                actions += self.core.assign_path(a.vessel, a.waypoints_xy_m, geofence=book.water)
+                actions += self.core.start(a.vessel)
+            except CommandError:
+                self.stats["assign_errors"] += 1
+                raise
+        for vid in set(vids) - {a.vessel for a in plan}:
+            if vid in self.core.vessels:
+                actions += self.core.set_mode(vid, 4)  # nothing left for it: hold
+        book.reallocations += 1
+        self.stats["reallocations"] += 1
+        self.dirty.add(book.survey_id)
+        self._out += [(book.survey_id, "plan", plan_payload(book)), (book.survey_id, "lines", lines_payload(book))]
+        return actions
+
+    def status(self, book: SurveyBook) -> dict:
+        return {"survey": book.survey_id, "coverage_pct": round(100 * book.coverage(), 2), "counts": book.counts(),
+                "complete": book.complete, "boats": sorted(book.boats), "lost": sorted(self.lost & book.boats),
+                "reallocations": book.reallocations,
+                "lines": {v: book.lines_of(v) for v in sorted(book.boats)}}
+
+    # ------------------------------------------------------------ the core's actions
+    def on_action(self, a, now_s: float) -> None:
+        """Read one of the core's actions: states feed the tracks, Alive marks boats lost/back."""
+        if isinstance(a, Publish) and a.what == "state":
+            x, y = a.payload.get("x_m"), a.payload.get("y_m")
+            for book in self.surveys.values():
+                if a.vid in book.boats or a.vid in book.tracks:
+                    book.observe(a.vid, x, y)
+        elif isinstance(a, Alive):
+            if a.alive:
+                self.lost.discard(a.vid)
+                self._back.add(a.vid)
+            else:
+                self.lost.add(a.vid)
+
+    def tick(self, now_s: float) -> list:
+        """Update coverage when due; with the ``auto`` policy, reallocate. Returns core actions."""
+        if now_s < self._next_update_s:
+            return []
+        self._next_update_s = now_s + self.config.update_period_s
+        actions: list = []
+        for sid, book in self.surveys.items():
+            changed = book.update()
+            if changed:
+                self.dirty.add(sid)
+                self._out += [(sid, "lines", lines_payload(book)), (sid, "coverage", coverage_payload(book))]
+            if self.config.policy != "auto" or book.complete or not book.boats:
+                continue
+            gone = book.boats & self.lost
+            back = {v for v in self._back if v in book.tracks and v not in book.boats and v not in self.lost}
+            if gone or back:
+                keep = sorted((book.boats - gone) | back)
+                if keep:
+                    try:
+                        actions += self._reallocate(book, keep, now_s)
+                    except CommandError:
+                        pass  # counted; the next tick tries again
+        self._back = set()
+        return actions
+
+    def take_published(self) -> list[tuple[str, str, dict]]:
+        out, self._out = self._out, []
+        return out
+
+    def restore(self, books: list[SurveyBook]) -> None:
+        for b in books:
+            self.surveys[b.survey_id] = b
+            self._out += [(b.survey_id, "plan", plan_payload(b)), (b.survey_id, "coverage", coverage_payload(b))]
+
+
+__all__ = ["DeskConfig", "POLICIES", "SurveyDesk"]

@@ -1,0 +1,99 @@
+"""The survey book (sans-IO): line states from tracks, holidays re-queued, reallocation that never
+re-sails what is done, the durable record checked on the way back, the verb's validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from gcs.core.commands import validate
+from gcs.errors import CommandError, SurveyError
+from gcs.survey import SurveyBook, coverage_payload, from_record, lines_payload, plan_payload, to_record
+from planner.survey_area import plan_lines
+
+AREA = box(0.0, 0.0, 300.0, 144.0)
+WATER = AREA.buffer(60.0)
+
+
+def _book() -> SurveyBook:
+    return SurveyBook("s1", AREA, WATER, plan_lines(AREA, 40.0, 0.1, water=WATER))
+
+
+def _sail(book: SurveyBook, vid: int, a, b, step: float = 0.5, jitter: float = 0.0, seed: int = 0) -> None:
+    rng = np.random.default_rng(seed)
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    n = int(np.hypot(*(b - a)) / step) + 1
+    for f in np.linspace(0.0, 1.0, n):
+        p = a + f * (b - a) + rng.normal(0.0, jitter, 2)
+        book.observe(vid, float(p[0]), float(p[1]))
+
+
+def test_a_line_sailed_along_is_done_and_a_skipped_stretch_is_requeued():
+    book = _book()
+    assert len(book.lines) == 4 and book.counts()["pending"] == 4
+    l0, l1 = book.lines.xy_m[0], book.lines.xy_m[1]
+    u0 = (l0[1] - l0[0]) / np.hypot(*(l0[1] - l0[0]))
+    _sail(book, 1, l0[0] - 15 * u0, l0[1] + 15 * u0, jitter=0.3)  # fused positions, 0.3 m noise
+    u1 = (l1[1] - l1[0]) / np.hypot(*(l1[1] - l1[0]))
+    _sail(book, 2, l1[0] - 15 * u1, l1[0] + 100 * u1)  # stops 100 m along the second line
+    book.update()
+    assert book.book[book.lines.ids[0]].state == "done"
+    second = book.book[book.lines.ids[1]]
+    assert second.state == "partial" and 0.25 < second.covered < 0.45
+    (lo, hi), = second.holidays_m
+    assert lo == pytest.approx(100.0, abs=3.0) and hi == pytest.approx(300.0, abs=0.5)
+    left = book.remaining()
+    ids = left.ids
+    assert book.lines.ids[0] not in ids  # done: never sailed again
+    assert f"{book.lines.ids[1]}/1" in ids and book.lines.ids[2] in ids and book.lines.ids[3] in ids
+    sub = left.xy_m[ids.index(f"{book.lines.ids[1]}/1")]
+    assert np.hypot(*(sub[1] - sub[0])) == pytest.approx(200.0, abs=3.0)
+    plan = book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
+    held = [lid for a in plan for lid in a.line_ids]
+    assert sorted(held) == sorted(ids)  # everything left, once
+    assert 0.2 < book.coverage() < 0.6
+
+
+def test_cross_track_statistics_of_an_offset_track():
+    book = _book()
+    l0 = book.lines.xy_m[0]
+    book.allocate({1: (-30.0, 0.0)})
+    owner = book.book[book.lines.ids[0]].vessel
+    n = np.array([0.0, 1.0]) if l0[1, 0] > l0[0, 0] else np.array([0.0, -1.0])
+    _sail(book, owner, l0[0] + 3.0 * n, l0[1] + 3.0 * n)  # 3 m to the left of the line
+    book.update()
+    xt = book.book[book.lines.ids[0]].cross_track
+    assert xt["n"] > 100 and xt["mean_m"] == pytest.approx(3.0, abs=0.05) and xt["max_m"] == pytest.approx(3.0, 0.05)
+
+
+def test_record_round_trip_resumes_the_states_and_refuses_a_bad_record():
+    book = _book()
+    book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
+    l0 = book.lines.xy_m[0]
+    _sail(book, 1, l0[0] - (l0[1] - l0[0]) * 0.05, l0[1] + (l0[1] - l0[0]) * 0.05)
+    book.update()
+    doc = to_record(book)
+    back = from_record(__import__("json").loads(__import__("json").dumps(doc)))
+    assert back.counts() == book.counts() and back.coverage() == pytest.approx(book.coverage(), abs=1e-6)
+    assert back.lines_of(2) == book.lines_of(2)
+    for bad, field in ((dict(doc, swath_m=float("nan")), "swath_m"), (dict(doc, area="POLYGON (("), "area"),
+                       (dict(doc, lines=[["x", 0, 0, 0]]), "lines"), (dict(doc, tracks={"1": [0.0]}), "tracks")):
+        with pytest.raises(SurveyError, match=field):
+            from_record(bad)
+    for payload, schema in ((plan_payload(book), "oceano.survey.plan/1"), (lines_payload(book), "oceano.survey.lines/1"),
+                            (coverage_payload(book), "oceano.survey.coverage/1")):
+        assert payload["schema"] == schema and len(__import__("json").dumps(payload)) < 4_000
+
+
+def test_the_survey_verb_is_validated_before_anything_runs():
+    verb, args = validate({"verb": "survey", "area": "limfjord", "vessels": [1, 2], "swath_m": 30})
+    assert verb.name == "survey" and args["vessels"] == [1, 2]
+    for bad, field in (({"verb": "survey", "vessels": [1]}, "area"),
+                       ({"verb": "survey", "area": "limfjord", "vessels": [1, 1]}, "vessels"),
+                       ({"verb": "survey", "action": "explode", "id": "s"}, "action"),
+                       ({"verb": "survey", "area": "x", "vessels": [1], "overlap": 0.95}, "overlap"),
+                       ({"verb": "survey", "action": "status", "id": "a/b"}, "id")):
+        with pytest.raises(CommandError) as err:
+            validate(bad)
+        assert err.value.field == field
