@@ -28,7 +28,7 @@ from planner.errors import PlannerInputError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath
 from planner.survey_area import Region, SurveyLines, run_out_m
-from planner.survey_route import Transits, Visit, line_ends, merges_straight, plan_route
+from planner.survey_route import Transits, Visit, line_ends, merges_straight, on_line, plan_route
 
 #: Stand-in length of a transit that does not exist, m (so sums stay finite).
 UNREACHABLE_M = 1e9
@@ -36,11 +36,15 @@ UNREACHABLE_M = 1e9
 
 @dataclass(frozen=True)
 class Boat:
-    """A boat that can take lines: its vessel id, where it is (local ENU, m) and its limits."""
+    """A boat that can take lines: its vessel id, where it is (local ENU, m), its limits, and
+    its heading (rad CCW from east) if known: a boat already sailing along a line carries on."""
 
     vessel: int
     xy_m: tuple[float, float]
     limits: VehicleLimits = VehicleLimits()
+    heading_rad: float | None = None
+    #: Time before the boat is free to start its block, s (a line it finishes first).
+    busy_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -237,8 +241,11 @@ def _plan_blocks(lines: SurveyLines, boats: list[Boat], order: list[int], ends: 
             out.append(BoatPlan(boat.vessel, (), None, np.empty(0), np.empty(0)))
             continue
         visits = _blocks_to_visits(c, lo, hi, d_entry[b, lo], d_exit[b, hi - 1])
+        here = (boat.xy_m, boat.heading_rad, st.run_out)
+        if on_line(lines, visits[-1], *here) and not on_line(lines, visits[0], *here):
+            visits = [Visit(v.line, not v.forward) for v in reversed(visits)]  # it is on the far end's line
         path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
-                                  st.transits)
+                                  st.transits, heading_rad=boat.heading_rad)
         out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
         lo = hi
     return sorted(out, key=lambda p: p.vessel)
@@ -246,6 +253,61 @@ def _plan_blocks(lines: SurveyLines, boats: list[Boat], order: list[int], ends: 
 
 def _equal_ends(k: int, n: int) -> list[int]:
     return [round(k * (p + 1) / n) for p in range(n)]
+
+
+def run_out_m_of(boats: list[Boat]) -> float:
+    """The run-out every boat of the fleet can turn in, m (the largest of theirs)."""
+    return max(run_out_m(b.limits) for b in boats)
+
+
+def _pins(lines: SurveyLines, boats: list[Boat], run_out: float) -> dict[int, Visit]:
+    """Boats (by index) already sailing a line their way: that line stays theirs, first."""
+    out: dict[int, Visit] = {}
+    taken: set[int] = set()
+    for b, boat in enumerate(boats):
+        if boat.heading_rad is None:
+            continue
+        for i in range(len(lines)):
+            hit = next((Visit(i, f) for f in (True, False) if i not in taken
+                        and on_line(lines, Visit(i, f), boat.xy_m, boat.heading_rad, run_out)), None)
+            if hit is not None:
+                out[b] = hit
+                taken.add(i)
+                break
+    return out
+
+
+def _allocate_pinned(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float,
+                     compare_equal_split: bool, pins: dict[int, Visit]) -> SurveyPlan:
+    """Each pinned boat finishes its line first (it is on it): the rest is allocated to every boat
+    from where it will be free (a pinned boat: its line's run-out, ``busy_s`` later)."""
+    run_out = run_out_m_of(boats)
+    rest = [i for i in range(len(lines)) if i not in {v.line for v in pins.values()}]
+    shifted = []
+    for b, boat in enumerate(boats):
+        if b not in pins:
+            shifted.append(boat)
+            continue
+        _, exit_ = line_ends(lines, pins[b].forward, run_out, np.array([pins[b].line]))
+        left_m = float(np.hypot(*(exit_[0] - np.asarray(boat.xy_m, float))))
+        shifted.append(Boat(boat.vessel, (float(exit_[0, 0]), float(exit_[0, 1])), boat.limits, None,
+                            boat.busy_s + left_m / boat.limits.speed_mps))
+    sub = allocate(lines.subset(rest), shifted, water, clearance_m, compare_equal_split) if rest else None
+    st = _setup(lines, boats, water, clearance_m)
+    out = []
+    for b, boat in enumerate(boats):
+        tail = [] if sub is None else [Visit(rest[v.line], v.forward)
+                                       for v in next(p for p in sub.boats if p.vessel == boat.vessel).visits]
+        visits = ([pins[b]] if b in pins else []) + tail
+        if not visits:
+            out.append(BoatPlan(boat.vessel, (), None, np.empty(0), np.empty(0)))
+            continue
+        path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
+                                  st.transits, heading_rad=boat.heading_rad)
+        out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
+    bound = lower_bound_s(lines, boats, st)
+    span = max(p.duration_s for p in out)
+    return SurveyPlan(lines, tuple(out), run_out, bound, sub.equal_split_s if sub else span, "balanced, pinned")
 
 
 def allocate(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float = 2.0,
@@ -263,7 +325,10 @@ def allocate(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: 
         Also plan the equal split and return it if it planned faster.
     """
     st = _setup(lines, boats, water, clearance_m)
-    block = [_block_cost(st.costs, st.d_entry[b], st.d_exit[b], boats[b].limits.speed_mps)
+    pins = _pins(lines, boats, run_out_m_of(boats))
+    if pins:
+        return _allocate_pinned(lines, boats, water, clearance_m, compare_equal_split, pins)
+    block = [_block_cost(st.costs, st.d_entry[b], st.d_exit[b], boats[b].limits.speed_mps) + boats[b].busy_s
              for b in range(len(boats))]
     first = _across(boats, lines.heading_rad)
     best = None

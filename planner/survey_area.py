@@ -124,6 +124,12 @@ class SurveyLines:
         d = self.xy_m[:, 1] - self.xy_m[:, 0]
         return np.hypot(d[:, 0], d[:, 1])
 
+    def subset(self, index) -> "SurveyLines":
+        """The lines at positions ``index`` (in that order)."""
+        idx = np.asarray(index, dtype=int)
+        return SurveyLines(tuple(self.ids[i] for i in idx.tolist()), self.xy_m[idx], self.row[idx], self.swath_m,
+                           self.spacing_m, self.heading_rad)
+
     def index(self) -> dict[str, int]:
         """Line id → position in :attr:`ids`."""
         return {lid: i for i, lid in enumerate(self.ids)}

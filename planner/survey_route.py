@@ -223,8 +223,26 @@ def _approach(p: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, t
     return []
 
 
+def on_line(lines: SurveyLines, visit: Visit, xy_m, heading_rad: float | None, run_out: float) -> bool:
+    """Whether a boat at ``xy_m`` heading ``heading_rad`` (rad CCW from east; None: unknown) is
+    already sailing ``visit``'s line its way: within a quarter spacing of it, between its run-in
+    and its end, heading along it (within 30°). Such a boat carries on instead of turning back."""
+    if heading_rad is None:
+        return False
+    a, b = lines.xy_m[visit.line] if visit.forward else lines.xy_m[visit.line][::-1]
+    d = b - a
+    length = float(np.hypot(*d))
+    u = d / max(length, 1e-12)
+    rel = np.asarray(xy_m, float) - a
+    along, across = float(rel @ u), float(rel @ np.array([-u[1], u[0]]))
+    h = np.array([math.cos(heading_rad), math.sin(heading_rad)])
+    return (abs(across) <= 0.25 * lines.spacing_m and -run_out <= along < length - 1.0
+            and float(h @ u) >= math.cos(math.radians(30.0)))
+
+
 def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, run_out: float,
-                    transits: Transits, limits: VehicleLimits | None = None) -> tuple[np.ndarray, list[tuple[int, int]]]:
+                    transits: Transits, limits: VehicleLimits | None = None,
+                    heading_rad: float | None = None) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """Waypoints of a route from ``start_xy_m`` through ``visits``.
 
     Returns
@@ -240,6 +258,14 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
     for v in visits:
         entry, exit_ = line_ends(lines, v.forward, run_out, np.array([v.line]))
         entry, exit_ = entry[0], exit_[0]
+        if prev is None and heading_rad is not None and on_line(lines, v, pts[0], heading_rad, run_out):
+            # already on it, its way: carry on to its end (the part behind is not this line's)
+            u = (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12)
+            end = exit_ - run_out * u
+            pts.extend([end, exit_])
+            spans.append((0, len(pts) - 2))
+            prev = v
+            continue
         if prev is not None and merges_straight(lines, prev.line, prev.forward, v.line, v.forward, run_out):
             pts.pop()  # the previous run-out: sail on through the gap
             pts.pop()  # and the previous line's end
@@ -300,7 +326,7 @@ def waypoint_s_m(path: PlannedPath, index: int, tangent: bool, after: bool) -> f
 
 
 def plan_route(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, limits: VehicleLimits,
-               run_out: float, transits: Transits, spacing_m: float = 2.0
+               run_out: float, transits: Transits, spacing_m: float = 2.0, heading_rad: float | None = None
                ) -> tuple[PlannedPath, np.ndarray, np.ndarray]:
     """Plan a boat's route; returns the path and the time each visit's line starts and ends, s.
 
@@ -309,7 +335,7 @@ def plan_route(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, 
     PlannerError
         When the waypoints cannot be joined by feasible turns (the planner's own checks).
     """
-    wps, spans = route_waypoints(lines, visits, start_xy_m, run_out, transits, limits)
+    wps, spans = route_waypoints(lines, visits, start_xy_m, run_out, transits, limits, heading_rad)
     path = plan_path(wps, limits, spacing_m=spacing_m)
     t = path_times_s(path)
     t_start = np.empty(len(visits))

@@ -135,8 +135,9 @@ class SurveyBook:
         return SurveyLines(tuple(ids), np.asarray(xy), np.asarray(rows, float), self.lines.swath_m,
                            self.lines.spacing_m, self.lines.heading_rad)
 
-    def allocate(self, boats: dict[int, tuple[float, float]]) -> list[Assignment]:
-        """Give what is left to ``boats`` (vessel id → position, local m), balancing makespan.
+    def allocate(self, boats: dict[int, tuple[float, ...]]) -> list[Assignment]:
+        """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or ``(x_m, y_m, heading_rad)``,
+        local ENU), balancing makespan; a boat already on a line, its way, carries on along it.
 
         Raises
         ------
@@ -155,7 +156,8 @@ class SurveyBook:
         from planner.errors import PlannerError
 
         try:
-            plan = allocate(left, [Boat(v, tuple(map(float, xy)), self.limits) for v, xy in sorted(boats.items())],
+            plan = allocate(left, [Boat(v, (float(p[0]), float(p[1])), self.limits,
+                                        float(p[2]) if len(p) > 2 else None) for v, p in sorted(boats.items())],
                             self.water)
         except PlannerError as exc:
             raise SurveyError(f"survey {self.survey_id}: cannot plan what is left: {exc}") from exc

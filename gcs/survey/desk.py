@@ -117,11 +117,12 @@ class SurveyDesk:
         self._out.append((sid, "plan", plan_payload(book)))
         return self.status(book), actions
 
-    def _position(self, vid: int) -> tuple[float, float] | None:
+    def _position(self, vid: int) -> tuple[float, float, float] | None:
+        """Vessel ``vid``'s fused position and heading (local ENU m, rad), or None."""
         v = self.core.vessels.get(vid)
         if v is None or v.fused is None:
             return None
-        return float(v.fused.x_m), float(v.fused.y_m)
+        return float(v.fused.x_m), float(v.fused.y_m), float(v.fused.heading_rad)
 
     def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float) -> list:
         boats = {v: p for v in vids if (p := self._position(v)) is not None}

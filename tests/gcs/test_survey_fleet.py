@@ -1,0 +1,84 @@
+"""A fleet survey through the GCS core, SITL boats and the radio model on one simulated clock:
+three boats share it, one falls silent part-way, the others finish its lines, nothing done is
+sailed again, and the area ends covered."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gcs.core import CoreConfig, GcsCore
+from gcs.sitl.harness import Harness
+from gcs.survey import DeskConfig, SurveyDesk
+from planner import GeoOrigin, to_geodetic
+from planner.survey_cover import cross_track_stats
+from planner.survey_io import resolve_area
+from simulator.fleet import SimFleet
+from simulator.radio import RadioChannel, RadioParams
+
+ORIGIN = GeoOrigin(57.0525, 9.927)  # the Limfjord demo's origin
+
+
+def _area_file(tmp_path, x0, y0, x1, y1):
+    lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
+    water = resolve_area("limfjord").parent / "limfjord_water.geojson"
+    doc = {"type": "FeatureCollection", "water_file": str(water),
+           "features": [{"type": "Feature", "properties": {"role": "area"},
+                         "geometry": {"type": "Polygon", "coordinates": [np.column_stack([lon, lat]).tolist()]}}]}
+    f = tmp_path / "area.geojson"
+    f.write_text(json.dumps(doc))
+    return f
+
+
+@pytest.fixture
+def fleet(tmp_path):
+    core = GcsCore(CoreConfig(origin=ORIGIN))
+    x0 = np.zeros((3, 5))
+    x0[:, 0], x0[:, 1] = 20.0, [0.0, 45.0, 90.0]  # west of the area, spread across it
+    sim = SimFleet(3, ORIGIN, seed=3, x0=x0)
+    h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.02), seed=3), keep_states=False)
+    desk = SurveyDesk(core, DeskConfig(policy="auto", update_period_s=2.0))
+    core.verb_handlers["survey"] = desk.command
+    h.on_action = lambda a, t: desk.on_action(a, t)
+    return core, h, desk, _area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
+
+
+def _run(h, desk, seconds, step=2.0):
+    t_end = h.t_s + seconds
+    while h.t_s < t_end:
+        h.run(step)
+        desk.tick(h.t_s)
+
+
+@pytest.mark.e2e
+def test_a_muted_boat_s_lines_go_to_the_others_and_the_survey_completes(fleet):
+    core, h, desk, area = fleet
+    h.run(15.0)  # the boats are found and fused
+    reply, _ = core.command({"verb": "survey", "id": "s1", "area": str(area), "vessels": [1, 2, 3],
+                             "swath_m": 40.0, "overlap": 0.1}, h.t_s)
+    book = desk.surveys["s1"]
+    first = {v: list(ids) for v, ids in reply["lines"].items()}
+    assert sorted(lid for ids in first.values() for lid in ids) == sorted(book.lines.ids)  # all, once
+    assert len(first[3]) >= 1
+    _run(h, desk, 50.0)
+    done_before = {lid for lid, ln in book.book.items() if ln.state == "done"}
+    h.muted_boats.add(3)  # boat 3 falls silent part-way through its share
+    _run(h, desk, 20.0)
+    assert 3 in desk.lost and book.reallocations >= 2
+    assert 3 not in book.boats
+    for lid in first[3]:
+        ln = book.book[lid]
+        assert ln.state == "done" or ln.vessel in (1, 2), (lid, ln.state, ln.vessel)
+    _run(h, desk, 300.0)
+    assert book.complete, book.counts()
+    assert book.coverage() >= 0.99
+    assert done_before <= {lid for lid, ln in book.book.items() if ln.state == "done"}
+    # nothing sailed twice: all the boats' track inside each line's cell (1 m steps) adds up to
+    # about the line's length once
+    for lid, ln in book.book.items():
+        along = sum(cross_track_stats(ln.xy_m, np.asarray(t), 0.5 * book.lines.spacing_m)["n"]
+                    for t in book.tracks.values())
+        length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
+        assert along <= 1.1 * length, (lid, along, length)
