@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.errors import PlannerInputError
+from planner.errors import PlannerError, PlannerInputError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath
 from planner.survey_area import Region, SurveyLines, run_out_m
@@ -244,8 +244,14 @@ def _plan_blocks(lines: SurveyLines, boats: list[Boat], order: list[int], ends: 
         here = (boat.xy_m, boat.heading_rad, st.run_out)
         if on_line(lines, visits[-1], *here) and not on_line(lines, visits[0], *here):
             visits = [Visit(v.line, not v.forward) for v in reversed(visits)]  # it is on the far end's line
-        path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
-                                  st.transits, heading_rad=boat.heading_rad)
+        try:
+            path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
+                                      st.transits, heading_rad=boat.heading_rad)
+        except PlannerError:
+            # the approach to this end does not fit the boat's turns from where it is: the other end
+            visits = [Visit(v.line, not v.forward) for v in reversed(visits)]
+            path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
+                                      st.transits, heading_rad=boat.heading_rad)
         out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
         lo = hi
     return sorted(out, key=lambda p: p.vessel)
