@@ -56,6 +56,13 @@ Example ``gcs.toml``::
     max_path_m = 50000
     max_points = 50000
 
+    [survey]                               # a fleet survey, started once its vessels are found
+    area = "limfjord"                      # a GeoJSON area file or a bundled area
+    vessels = [1, 2, 3]
+    swath_m = 40.0
+    overlap = 0.1
+    policy = "auto"                        # reallocate when a boat is lost ("manual": by command)
+
     [[mission]]                            # missions assigned when a vessel appears
     vessel = 1                             # vessel id (or sysid = N: the system id on network 0)
     file = "planner/data/limfjord_mission.toml"   # relative to this file
@@ -208,6 +215,21 @@ class CommandLimits(_Table):
     max_points: Annotated[int, Meta(ge=1, le=1_000_000)] = _CORE.max_points
 
 
+class SurveyConfig(_Table):
+    """A fleet survey the GCS runs (``[survey]``, :mod:`gcs.survey`): started once every vessel
+    listed has a position; ``policy`` ``auto`` gives a lost boat's lines to the others (``manual``:
+    on ``oceano command survey action=reallocate``); coverage updated every ``update_period_s``."""
+
+    area: str | None = None  # a GeoJSON area file (relative to this file) or a bundled area (limfjord)
+    vessels: tuple[int, ...] = ()
+    id: str = "survey"
+    swath_m: Annotated[float, Meta(ge=0.5, le=2000)] = 40.0
+    overlap: Annotated[float, Meta(ge=0, le=0.9)] = 0.1
+    line_heading_deg: Annotated[float, Meta(ge=-360, le=360)] | None = None
+    policy: Literal["auto", "manual"] = "auto"
+    update_period_s: Annotated[float, Meta(ge=0.1, le=600)] = 2.0
+
+
 class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """The whole configuration. ``origin`` and ``links`` have defaults for a quick start."""
 
@@ -234,6 +256,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     admission: AdmissionConfig = AdmissionConfig()
     limits: CommandLimits = CommandLimits()
     missions: tuple[MissionConfig, ...] = msgspec.field(default=(), name="mission")
+    survey: SurveyConfig = SurveyConfig()
     source: str = "<defaults>"
 
     @property
@@ -382,6 +405,23 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             raise ConfigError(f"{mw}.file = {m.file!r}: no such file ({path})")
         missions.append(replace(m, file=str(path)))
     changes["missions"] = tuple(missions)
+    sv = cfg.survey
+    if sv.area is not None:
+        from planner.survey_io import BUNDLED_AREAS
+
+        if sv.area not in BUNDLED_AREAS:
+            path = _resolve(base, sv.area)
+            if not path.exists():
+                raise ConfigError(f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area")
+            sv = replace(sv, area=str(path))
+        if not sv.vessels:
+            raise ConfigError(f"{w}: survey.vessels: a survey with an area needs the vessel ids that sail it")
+        for v in sv.vessels:
+            try:
+                check_vessel(v)
+            except VesselIdError as exc:
+                raise ConfigError(f"{w}: survey.vessels: {exc}") from None
+        changes["survey"] = sv
     changes["admission"] = replace(cfg.admission, roster=roster)
     return replace(cfg, **changes)
 
@@ -392,5 +432,6 @@ def _resolve(base: Path | None, value: str) -> Path:
 
 
 __all__ = ["AdmissionConfig", "CommandLimits", "ConfigError", "GcsConfig", "LinkConfig", "MavlinkOutConfig",
-           "MissionConfig", "OriginConfig", "PlannerConfig", "RadioConfig", "RegistryConfig", "ZenohConfig",
+           "MissionConfig", "OriginConfig", "PlannerConfig", "RadioConfig", "RegistryConfig", "SurveyConfig",
+           "ZenohConfig",
            "config_from_dict", "load_config", "replace"]

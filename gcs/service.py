@@ -153,6 +153,9 @@ class GcsService:
         self.standard_links: dict[str, Any] = {}
         self._standard_tasks: list[asyncio.Task] = []
         self._standard_ops: dict[int, dict[int, asyncio.Queue]] = {}  # network -> system id -> operations
+        from .survey.shell import SurveyShell
+
+        self.survey = SurveyShell(self.core, config.survey, self._store, bus, self._execute, self._fault)
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
@@ -163,6 +166,7 @@ class GcsService:
             self._execute(self.core.restore(records))
             self._assigned.update(r.vid for r in records if r.path is not None)
             self._finished_said.update(self._finished_paths())  # said in the run that saw them end
+            self.survey.restore()
         for i, lc in enumerate(self.config.links):
             name = f"link{i}"
             if lc.kind == "standard":
@@ -286,6 +290,8 @@ class GcsService:
         # A vessel found, lost or forgotten comes as an Alive or Forget action and its Notice:
         # those notices are the fleet's news, said without -v.
         news: set[int] = set()
+        actions = list(actions)
+        self.survey.observe(actions)
         for a in actions:
             if isinstance(a, Send):
                 link = self.links.get(a.link)
@@ -496,6 +502,7 @@ class GcsService:
                 for where, step in (("tick", lambda: self._execute(self.core.tick(now))),
                                     ("mavlink_out", lambda: self._mavlink_out(now)),
                                     ("persist", lambda: self._persist(now)),
+                                    ("survey", lambda: self.survey.tick(now)),
                                     ("words", lambda: self._say(now))):
                     try:
                         step()
@@ -537,6 +544,7 @@ class GcsService:
         self.standard_links.clear()
         if self._store is not None:
             self._persist(self.clock(), force=True)  # a failure is logged and counted, never raised
+            self.survey.persist()
             self._store.close()
             self._store = None
         for link in self.links.values():

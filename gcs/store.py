@@ -96,6 +96,11 @@ CREATE TABLE IF NOT EXISTS meta (
     value NOT NULL
 );
 """
+# Fleet surveys (gcs.survey): one JSON record per survey id. Added to a schema-2 file when it is
+# opened (a file without it simply has no survey), so it needs no new schema version.
+SURVEY_TABLE = "CREATE TABLE IF NOT EXISTS survey (id TEXT PRIMARY KEY, doc TEXT NOT NULL)"
+SURVEY_RECORD_SCHEMA = "oceano.survey-state/1"
+MAX_SURVEY_DOC = 64 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -168,6 +173,15 @@ def _check_path(path_id: object, n: int, first: object, end: object, cur: object
         raise _Invalid(f"payload.path_id = {payload['path_id']!r} but the row's path_id is {path_id}")
 
 
+def _survey_row(sid: object, doc: object) -> dict:
+    if not isinstance(sid, str) or not 0 < len(sid) <= 64 or any(c in sid for c in "/*$?#"):
+        raise _Invalid(f"id = {sid!r}: expected 1..64 characters, none of '/*$?#'")
+    body = _json_object("doc", doc)
+    if body.get("schema") != SURVEY_RECORD_SCHEMA or body.get("id") != sid:
+        raise _Invalid(f"doc: expected schema {SURVEY_RECORD_SCHEMA!r} and id {sid!r}")
+    return body
+
+
 class Store:
     """The GCS's SQLite state file, checked when opened (see the module docstring).
 
@@ -196,6 +210,7 @@ class Store:
         self._saved_path: dict[int, tuple[int, int]] = {}  # vessel id -> (path id, points) in the file
         self._rejected_logged: dict[int, str] = {}
         self._db: sqlite3.Connection | None = None
+        self._surveys: dict[str, dict] = {}
         try:
             self._records = self._open_checked()
         except StoreError as exc:
@@ -253,6 +268,9 @@ class Store:
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")  # a killed process loses no commit
             self._db.execute("PRAGMA journal_size_limit=4194304")  # a checkpointed WAL shrinks back
+            self._db.execute(SURVEY_TABLE)
+            self._check_columns({"survey": ("id", "doc")})
+            self._surveys = self._read_surveys()
             return self._read_rows()
         except sqlite3.Error as exc:
             raise self._fail(str(exc)) from exc
@@ -318,6 +336,17 @@ class Store:
         return [VesselRecord(vid, kind, next_pid, est, paths.get(vid))
                 for vid, (kind, next_pid, est) in vessels.items()]
 
+    def _read_surveys(self) -> dict[str, dict]:
+        assert self._db is not None
+        out = {}
+        for rowid, sid, doc in self._db.execute("SELECT rowid, id, doc FROM survey ORDER BY id"):
+            try:
+                _survey_row(sid, doc if isinstance(doc, str) and len(doc) <= MAX_SURVEY_DOC else None)
+                out[sid] = json.loads(doc)
+            except _Invalid as exc:
+                raise self._fail(f"table survey, row {rowid} (survey {sid!r}): {exc}") from None
+        return out
+
     def _seed_mark(self) -> int:
         # What the boats hold is unknown: any id but the 1 every fresh start gives is likelier new.
         return 1 + int(self._wall()) % MAX_PATH_ID
@@ -349,6 +378,36 @@ class Store:
     def load(self) -> list[VesselRecord]:
         """The vessels stored, as checked when the store was opened."""
         return list(self._records)
+
+    def surveys(self) -> dict[str, dict]:
+        """The survey records stored (id → record), as checked when the store was opened."""
+        return dict(self._surveys)
+
+    def save_surveys(self, docs: dict[str, dict]) -> None:
+        """Write these survey records in one transaction; a record that would not load is not
+        written (counted in ``rejected``). Raises :class:`StoreError` when the file cannot be written."""
+        rows = []
+        for sid, doc in docs.items():
+            try:
+                text = json.dumps(doc, separators=(",", ":"))
+                _survey_row(sid, text if len(text) <= MAX_SURVEY_DOC else None)
+            except (_Invalid, TypeError, ValueError) as exc:
+                self.rejected += 1
+                self.last_error = f"survey {sid!r} not saved: {exc}"
+                log.error("state DB %s: survey %r not saved (it would not load): %s", self.path, sid, exc)
+                continue
+            rows.append((sid, text))
+        if not rows:
+            return
+        db = self._connection()
+        try:
+            db.execute("BEGIN")
+            db.executemany("INSERT OR REPLACE INTO survey(id, doc) VALUES (?, ?)", rows)
+            db.execute("COMMIT")
+        except sqlite3.Error as exc:
+            self._rollback()
+            raise self._save_failed(exc) from exc
+        self.writes += 1
 
     def next_path_id_floor(self) -> int:
         """A path id no boat the store has known may still hold as its next: at least every

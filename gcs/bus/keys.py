@@ -78,6 +78,19 @@ def data_keys(fleet: str) -> tuple[str, str]:
     return vessels_key(fleet), f"{fleet_prefix(fleet)}/survey/**"
 
 
+#: What a fleet survey puts under ``oceano/<fleet>/survey/<id>/``.
+SURVEY_KINDS: tuple[str, ...] = ("plan", "lines", "coverage")
+
+
+def survey_key(fleet: str, survey_id: str, kind: str) -> str:
+    """``oceano/<fleet>/survey/<id>/<kind>`` for ``kind`` in :data:`SURVEY_KINDS` (the id: one chunk)."""
+    if kind not in SURVEY_KINDS:
+        raise BusKeyError(f"survey kind={kind!r}: must be one of {SURVEY_KINDS}")
+    if not is_fleet_name(survey_id):  # the same rule: one key chunk, no wildcard
+        raise BusKeyError(f"survey id={survey_id!r}: must be {FLEET_NAME_RULE}")
+    return f"{fleet_prefix(fleet)}/survey/{survey_id}/{kind}"
+
+
 def command_key(fleet: str) -> str:
     """``oceano/<fleet>/command``: where operator commands are sent."""
     return f"{fleet_prefix(fleet)}/command"

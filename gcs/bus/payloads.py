@@ -41,6 +41,12 @@ SCHEMA_LINK = "oceano.link/1"
 #: receiver fix (GPS_RAW_INT) and the position it reported.
 SCHEMA_GNSS = "oceano.gnss/1"
 SCHEMA_SAMPLE = "oceano.sample/1"
+#: A fleet survey's payloads (``survey/<id>/{plan,lines,coverage}``, built by :mod:`gcs.survey.record`).
+SCHEMA_SURVEY_PLAN = "oceano.survey.plan/1"
+SCHEMA_SURVEY_LINES = "oceano.survey.lines/1"
+SCHEMA_SURVEY_COVERAGE = "oceano.survey.coverage/1"
+SURVEY_SCHEMAS: Mapping[str, str] = {"plan": SCHEMA_SURVEY_PLAN, "lines": SCHEMA_SURVEY_LINES,
+                                     "coverage": SCHEMA_SURVEY_COVERAGE}
 #: The schema each kind of vessel payload carries.
 SCHEMAS: Mapping[str, str] = {"state": SCHEMA_STATE, "path": SCHEMA_PATH, "link": SCHEMA_LINK}
 #: The largest command payload the GCS reads (bytes); a bigger one is refused unread.
@@ -121,6 +127,17 @@ def encode_payload(kind: str, payload: Mapping[str, Any]) -> tuple[bytes, bool]:
         return orjson.dumps(payload, option=_ORJSON_OPTIONS), _nonfinite(payload)
     except TypeError as exc:  # orjson.JSONEncodeError: a value JSON cannot hold
         raise BusPayloadError(f"{kind} payload: {exc}") from exc
+
+
+def encode_survey_payload(kind: str, payload: Mapping[str, Any]) -> bytes:
+    """Compact JSON of a survey payload of ``kind`` (plan, lines, coverage), its schema checked."""
+    want = SURVEY_SCHEMAS.get(kind)
+    if want is None or not isinstance(payload, Mapping) or payload.get("schema") != want:
+        raise BusPayloadError(f"survey {kind} payload: expected a dict with schema {want!r}")
+    try:
+        return orjson.dumps(payload, option=_ORJSON_OPTIONS)
+    except TypeError as exc:
+        raise BusPayloadError(f"survey {kind} payload: {exc}") from exc
 
 
 _JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"?')  # an unterminated one runs to the end

@@ -45,6 +45,7 @@ class BusStats:
     puts_state: int = 0
     puts_path: int = 0
     puts_link: int = 0
+    puts_survey: int = 0
     path_unchanged: int = 0
     nonfinite_replaced: int = 0
     queries_answered: int = 0
@@ -257,6 +258,22 @@ class FleetBus:
             if replaced:
                 self._counts["nonfinite_replaced"] += 1
         return True
+
+    def put_survey(self, survey_id: str, kind: str, payload: Mapping[str, Any]) -> None:
+        """Put a survey payload on ``survey/<id>/<kind>`` (:data:`~gcs.bus.keys.SURVEY_KINDS`), on change."""
+        from .keys import survey_key
+        from .payloads import encode_survey_payload
+
+        session = self._require_open()
+        key = survey_key(self.fleet, survey_id, kind)
+        data = encode_survey_payload(kind, payload)
+        try:
+            session.put(key, data, encoding=zenoh.Encoding.APPLICATION_JSON,
+                        congestion_control=zenoh.CongestionControl.DROP)
+        except Exception as exc:
+            raise BusError(f"put on {key}: {exc}") from exc
+        with self._lock:
+            self._counts["puts_survey"] += 1
 
     def _slot(self, session: zenoh.Session, kind: str, vessel: int) -> _Slot:
         key = self.key(vessel, kind)

@@ -184,7 +184,10 @@ class SurveyDesk:
                 continue
             gone = book.boats & self.lost
             back = {v for v in self._back if v in book.tracks and v not in book.boats and v not in self.lost}
-            if gone or back:
+            # a boat at the end of its route while lines are left (holidays, or track lost across a
+            # restart of the GCS): what is left is shared again
+            idle = {v for v in book.boats - gone if self._finished(v)}
+            if gone or back or idle:
                 keep = sorted((book.boats - gone) | back)
                 if keep:
                     try:
@@ -193,6 +196,10 @@ class SurveyDesk:
                         pass  # counted; the next tick tries again
         self._back = set()
         return actions
+
+    def _finished(self, vid: int) -> bool:
+        v = self.core.vessels.get(vid)
+        return v is not None and v.path is not None and v.path.finished
 
     def take_published(self) -> list[tuple[str, str, dict]]:
         out, self._out = self._out, []

@@ -25,13 +25,12 @@ from shapely.geometry import MultiPolygon, Polygon
 from planner import VehicleLimits
 from planner.survey_area import SurveyLines
 
+from ..bus.payloads import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
 from ..errors import SurveyError
 from .book import LINE_STATES, MAX_TRACK_POINTS, SurveyBook
 
 RECORD_SCHEMA = "oceano.survey-state/1"
-SCHEMA_PLAN = "oceano.survey.plan/1"
-SCHEMA_LINES = "oceano.survey.lines/1"
-SCHEMA_COVERAGE = "oceano.survey.coverage/1"
+SCHEMA_PLAN, SCHEMA_LINES, SCHEMA_COVERAGE = SCHEMA_SURVEY_PLAN, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_COVERAGE
 STATE_CODE = {"pending": "p", "running": "r", "partial": "t", "done": "d"}
 MAX_HOLIDAYS = 50
 MAX_LINES = 10_000

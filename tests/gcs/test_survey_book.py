@@ -97,3 +97,31 @@ def test_the_survey_verb_is_validated_before_anything_runs():
         with pytest.raises(CommandError) as err:
             validate(bad)
         assert err.value.field == field
+
+
+def test_the_state_db_keeps_a_survey_and_refuses_a_bad_survey_row(tmp_path):
+    import sqlite3
+
+    from gcs.store import Store
+
+    book = _book()
+    book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
+    l0 = book.lines.xy_m[0]
+    _sail(book, 1, l0[0] - (l0[1] - l0[0]) * 0.05, l0[1] + (l0[1] - l0[0]) * 0.05)
+    book.update()
+    db = tmp_path / "gcs.db"
+    store = Store(db)
+    store.save_surveys({"s1": to_record(book)})
+    store.close()
+    again = Store(db)
+    back = from_record(again.surveys()["s1"])
+    again.close()
+    assert back.counts() == book.counts() and back.book[book.lines.ids[0]].state == "done"
+    con = sqlite3.connect(db)
+    con.execute("UPDATE survey SET doc = '{\"schema\": \"oceano.survey-state/1\", \"id\": \"other\"}'")
+    con.commit()
+    con.close()
+    from gcs.errors import StoreError
+
+    with pytest.raises(StoreError, match="table survey, row 1 .*survey 's1'"):
+        Store(db)
