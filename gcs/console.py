@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gcs.bus.client import FleetsSeen, Presence, PresenceSynced, Received, SourceMatching, WatchEvent
-from gcs.bus.keys import ALIVE, KINDS, check_fleet, parse_vessel_key
-from gcs.bus.payloads import SCHEMAS
+from gcs.bus.keys import ALIVE, KINDS, check_fleet, parse_survey_key, parse_vessel_key
+from gcs.bus.payloads import SCHEMAS, SURVEY_SCHEMAS
 
 _COLUMNS = (
     # (title, width); numbers right-aligned, text left-aligned.
@@ -114,6 +114,8 @@ class FleetView:
         self.presence_known = False
         #: Vessels per other fleet on the bus (:meth:`saw_fleets`); None until asked.
         self.other_fleets: dict[str, int] | None = None
+        #: Fleet surveys: id -> kind (plan, lines, coverage) -> latest payload.
+        self.surveys: dict[str, dict[str, dict]] = {}
 
     def _vessel(self, vid: int) -> VesselView:
         view = self.vessels.get(vid)
@@ -128,6 +130,9 @@ class FleetView:
         smaller stamp than the one held is older (a late query reply racing a newer put)
         and is ignored. Returns whether the payload was applied.
         """
+        survey = parse_survey_key(key)
+        if survey is not None and survey[0] == self.fleet:
+            return self._apply_survey(survey[1], survey[2], payload)
         parsed = parse_vessel_key(key)
         if parsed is None or parsed[0] != self.fleet or parsed[2] not in KINDS:
             self.ignored["foreign_key"] += 1
@@ -151,6 +156,28 @@ class FleetView:
         view.last_seen_s = now_s if view.last_seen_s is None else max(view.last_seen_s, now_s)
         self.applied += 1
         return True
+
+    def _apply_survey(self, sid: str, kind: str, payload: Any) -> bool:
+        if not isinstance(payload, dict) or payload.get("schema") != SURVEY_SCHEMAS[kind]:
+            self.ignored[f"schema:{payload.get('schema') if isinstance(payload, dict) else None}"] += 1
+            return False
+        self.surveys.setdefault(sid, {})[kind] = payload
+        self.applied += 1
+        return True
+
+    def survey_lines(self) -> list[str]:
+        """One line per survey: coverage %, line states (done/running/partial/pending), its boats."""
+        out = []
+        for sid in sorted(self.surveys):
+            got = self.surveys[sid]
+            cov = _num(got.get("coverage"), "coverage_pct")
+            counts = (got.get("lines") or got.get("coverage") or {}).get("counts") or {}
+            states = ", ".join(f"{counts.get(k, 0)} {k}" for k in ("done", "running", "partial", "pending")
+                               if isinstance(counts.get(k, 0), int))
+            boats = (got.get("coverage") or {}).get("boats")
+            who = f"; boats {', '.join(str(b) for b in boats)}" if isinstance(boats, list) and boats else ""
+            out.append(f"survey {sid}: {_fmt(cov, '.1f')} % covered; lines {states}{who}")
+        return out
 
     def liveliness(self, key: str, alive: bool) -> bool:
         """A liveliness token ``vessel/<vessel>/alive`` appeared (True) or went (False).
@@ -288,6 +315,7 @@ class FleetView:
             line(tuple(title for title, _ in _COLUMNS)),
         ]
         lines += [line(self.row(self.vessels[k], now_s)) for k in sorted(self.vessels)]
+        lines += self.survey_lines()
         hint = self.hint()
         if hint is not None:
             lines.append(hint)

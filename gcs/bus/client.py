@@ -24,7 +24,7 @@ import zenoh
 
 from .config import BusConfig
 from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
-from .keys import ALIVE, EVERY_FLEET_ALIVE, KINDS, check_fleet, command_key, every_vessel, vessels_key
+from .keys import ALIVE, EVERY_FLEET_ALIVE, KINDS, check_fleet, command_key, every_vessel, fleet_prefix, vessels_key
 from .payloads import decode_reply, encode_json
 from .session import CommandHandler, FleetBus
 
@@ -231,6 +231,10 @@ class FleetWatch:
         put = self.events.put
         self.session.declare_subscriber(
             vessels_key(self.fleet),
+            lambda s: put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
+            if s.kind == zenoh.SampleKind.PUT else None)
+        self.session.declare_subscriber(  # fleet surveys (survey/<id>/{plan,lines,coverage})
+            f"{fleet_prefix(self.fleet)}/survey/**",
             lambda s: put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
             if s.kind == zenoh.SampleKind.PUT else None)
         self.session.liveliness().declare_subscriber(

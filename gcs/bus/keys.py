@@ -91,6 +91,14 @@ def survey_key(fleet: str, survey_id: str, kind: str) -> str:
     return f"{fleet_prefix(fleet)}/survey/{survey_id}/{kind}"
 
 
+def parse_survey_key(key: str) -> tuple[str, str, str] | None:
+    """Split ``oceano/<fleet>/survey/<id>/<kind>`` into ``(fleet, id, kind)``; None for any other key."""
+    parts = str(key).split("/")
+    if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "survey" or parts[4] not in SURVEY_KINDS:
+        return None
+    return parts[1], parts[3], parts[4]
+
+
 def command_key(fleet: str) -> str:
     """``oceano/<fleet>/command``: where operator commands are sent."""
     return f"{fleet_prefix(fleet)}/command"

@@ -39,6 +39,7 @@ class SurveyShell:
         self._fault = fault
         self._next_persist_s = 0.0
         self.started = not config.area  # nothing configured: nothing to start
+        self._resume: set[str] = set()
         self.stats = {"restored": 0, "restore_errors": 0, "published": 0}
 
     def restore(self) -> None:
@@ -53,6 +54,7 @@ class SurveyShell:
                 self.stats["restore_errors"] += 1
                 log.error("state DB: survey %r not restored: %s", sid, exc)
         self.desk.restore(books)
+        self._resume |= {b.survey_id for b in books if b.boats and not b.complete}
         self.stats["restored"] += len(books)
         if self.config.area and self.config.id in self.desk.surveys:
             self.started = True
@@ -78,13 +80,17 @@ class SurveyShell:
                 self._execute(actions)
             except CommandError as exc:
                 log.error("configured survey %r: %s", self.config.id, exc)
-        for sid, book in self.desk.surveys.items():  # a resumed survey: its boats sail what is left
-            if book.boats and book.reallocations and not self.core.has_mission(next(iter(book.boats))):
+        for sid in list(self._resume):  # a resumed survey whose boats lost their routes: share again
+            book = self.desk.surveys[sid]
+            if not all(self.desk._position(v) is not None for v in book.boats):
+                continue  # once they are heard
+            self._resume.discard(sid)
+            if book.boats and not all(self.core.has_mission(v) for v in book.boats):
                 try:
                     _, actions = self.core.command({"verb": "survey", "action": "reallocate", "id": sid}, now_s)
                     self._execute(actions)
                 except CommandError as exc:
-                    log.warning("survey %r: cannot resume yet: %s", sid, exc)
+                    log.warning("survey %r: cannot resume: %s", sid, exc)
         self._execute(self.desk.tick(now_s))
         self._publish()
         if now_s >= self._next_persist_s:

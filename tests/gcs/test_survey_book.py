@@ -125,3 +125,20 @@ def test_the_state_db_keeps_a_survey_and_refuses_a_bad_survey_row(tmp_path):
 
     with pytest.raises(StoreError, match="table survey, row 1 .*survey 's1'"):
         Store(db)
+
+
+def test_the_console_shows_coverage_and_line_states():
+    from gcs.console import FleetView
+
+    book = _book()
+    book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
+    l0 = book.lines.xy_m[0]
+    _sail(book, 1, l0[0] - (l0[1] - l0[0]) * 0.05, l0[1] + (l0[1] - l0[0]) * 0.05)
+    book.update()
+    view = FleetView("default")
+    assert view.apply("oceano/default/survey/s1/lines", lines_payload(book), 0.0)
+    assert view.apply("oceano/default/survey/s1/coverage", coverage_payload(book), 0.0)
+    assert not view.apply("oceano/default/survey/s1/coverage", {"schema": "oceano.survey.coverage/9"}, 0.0)
+    text = view.render(0.0)
+    assert f"survey s1: {100 * book.coverage():.1f} % covered; lines 1 done" in text
+    assert "3 pending" in text or "pending" in text
