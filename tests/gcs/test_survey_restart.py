@@ -1,0 +1,119 @@
+"""A fleet survey across ``kill -9`` of the GCS (real processes on loopback): the restarted GCS
+takes the survey back from its state DB and completes it without sailing the done lines again."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.demo import free_tcp_port, free_udp_port
+from gcs.survey import from_record
+from planner import GeoOrigin, to_geodetic
+from planner.survey_cover import cross_track_stats
+from planner.survey_io import resolve_area
+from tests.procs import PY
+
+pytestmark = pytest.mark.e2e
+SPEED = 10.0
+# Planning the survey holds the GCS's loop for a fraction of a wall second; ten times faster, that
+# is seconds of GCS time, which would read as the boats' silence: the lost timeout is longer here.
+LOST_AFTER_S = 20.0
+ORIGIN = GeoOrigin(57.0525, 9.927)
+
+
+def _area(tmp_path: Path) -> Path:
+    x0, y0, x1, y1 = 40.0, -10.0, 200.0, 62.0  # two lines of 160 m at 36 m spacing
+    lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
+    doc = {"type": "FeatureCollection", "water_file": str(resolve_area("limfjord").parent / "limfjord_water.geojson"),
+           "features": [{"type": "Feature", "properties": {"role": "area"},
+                         "geometry": {"type": "Polygon", "coordinates": [np.column_stack([lon, lat]).tolist()]}}]}
+    f = tmp_path / "area.geojson"
+    f.write_text(json.dumps(doc))
+    return f
+
+
+def _book(db: Path):
+    if not db.exists():
+        return None
+    try:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1.0)
+        row = con.execute("SELECT doc FROM survey WHERE id = 's1'").fetchone()
+        con.close()
+    except sqlite3.Error:
+        return None
+    return None if row is None else from_record(json.loads(row[0]))
+
+
+def _wait(pred, timeout_s: float, procs) -> object:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        for p in procs:
+            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode}"
+        got = pred()
+        if got:
+            return got
+        time.sleep(0.5)
+    raise AssertionError("timed out")
+
+
+def _in_cell(book, lid: str) -> int:
+    ln = book.book[lid]
+    return sum(cross_track_stats(ln.xy_m, np.asarray(t), 0.5 * book.lines.spacing_m)["n"]
+               for t in book.tracks.values() if len(t))
+
+
+def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_path: Path) -> None:
+    port = free_udp_port()
+    db = tmp_path / "gcs.db"
+    cfg = tmp_path / "gcs.toml"
+    cfg.write_text(f'[survey]\narea = "{_area(tmp_path)}"\nvessels = [1, 2]\nid = "s1"\nswath_m = 40.0\n'
+                   'overlap = 0.1\nupdate_period_s = 0.5\n')
+
+    def gcs(name: str) -> subprocess.Popen:
+        return subprocess.Popen(PY + ["gcs", "--config", str(cfg), "--link", f"udpin:127.0.0.1:{port}",
+                                      "--zenoh-listen", f"tcp/127.0.0.1:{free_tcp_port()}", "--state-db", str(db),
+                                      "--time-scale", str(SPEED), "--lost-after", str(LOST_AFTER_S), "-v"],
+                                stdout=open(tmp_path / f"{name}.log", "w"), stderr=subprocess.STDOUT)
+
+    first = gcs("run1")
+    sim = subprocess.Popen(PY + ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", str(SPEED),
+                                 "--gcs-timeout", "30", "--duration", "3000"], stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT)
+    second = None
+    try:
+        def some_done():
+            b = _book(db)
+            return b if b is not None and 1 <= b.counts()["done"] < len(b.lines) else None
+        before = _wait(some_done, 200, [first, sim])
+        done_before = [lid for lid, ln in before.book.items() if ln.state == "done"]
+        sailed_before = {lid: _in_cell(before, lid) for lid in done_before}
+        os.kill(first.pid, signal.SIGKILL)
+        first.wait()
+        time.sleep(0.5)
+        second = gcs("run2")
+
+        def complete():
+            b = _book(db)
+            return b if b is not None and b.complete else None
+        after = _wait(complete, 300, [second, sim])
+        assert after.coverage() >= 0.99
+        for lid in done_before:
+            # the track inside a done line's cell grew by no more than crossing it, not sailing it
+            assert _in_cell(after, lid) - sailed_before[lid] < 0.25 * before.lines.length_m[before.lines.ids.index(lid)]
+        assert "resumed 1 survey" in (tmp_path / "run2.log").read_text()
+    finally:
+        for p in (second, first, sim):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(15)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
