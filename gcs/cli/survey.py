@@ -31,7 +31,9 @@ def _vessels(text: str) -> list[int]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("area", metavar="AREA", help="GeoJSON area file or bundled area name (limfjord)")
+    parser.add_argument("area", metavar="AREA", nargs="?", help="GeoJSON area file or bundled area name (limfjord)")
+    parser.add_argument("--report", metavar="STATE_DB",
+                        help="instead of planning: the report of the surveys in a GCS state DB (--plot: the map)")
     who = parser.add_mutually_exclusive_group()
     who.add_argument("--boats", type=int, default=None, metavar="N", help="number of boats (vessel ids 1..N; default 2)")
     who.add_argument("--vessels", type=_vessels, metavar="IDS", help="vessel ids, comma-separated")
@@ -56,6 +58,11 @@ def run(args: argparse.Namespace) -> int:
     from planner.survey_area import plan_lines, swath_from_depth_m
     from planner.survey_io import import_run_lines, load_area, write_plan
 
+    if args.report:
+        return _report(args)
+    if not args.area:
+        print("oceano survey: give AREA (or --report STATE_DB)", file=sys.stderr)
+        return 2
     ids = args.vessels or list(range(1, (args.boats or 2) + 1))
     if args.boats is not None and not 1 <= args.boats <= 64:
         print(f"oceano survey: --boats {args.boats}: expected 1..64", file=sys.stderr)
@@ -86,6 +93,50 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         _plot(area, water, plan, args.plot)
         print(f"plot: {args.plot}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    import json
+
+    from gcs.errors import StoreError, SurveyError
+    from gcs.store import Store
+    from gcs.survey import from_record
+    from gcs.survey.report import plot_report, report_figures
+
+    try:
+        store = Store(args.report)
+        docs = store.surveys()
+        store.close()
+        books = [from_record(doc) for doc in docs.values()]
+    except (StoreError, SurveyError) as exc:
+        print(f"oceano survey: {exc}", file=sys.stderr)
+        return 1
+    if not books:
+        print(f"oceano survey: {args.report}: no survey")
+        return 1
+    for book in books:
+        fig = report_figures(book)
+        c = fig["counts"]
+        print(f"survey {book.survey_id}: {fig['coverage_pct']:.2f} % covered, lines {c['done']} done, "
+              f"{c['running']} running, {c['partial']} partial, {c['pending']} pending; {fig['holidays']} holidays "
+              f"({fig['holiday_m2']:.0f} m²); {fig['reallocations']} allocations")
+        for vid, b in fig["boats"].items():
+            print(f"  boat {vid}: {b['track_m'] / 1000:.2f} km of track, lines {', '.join(b['lines']) or '-'}")
+        for lid, ln in fig["lines"].items():
+            xt = ln["cross_track"]
+            print(f"  line {lid}: {ln['state']}, {ln['covered_pct']:.1f} %" +
+                  (f", cross-track mean {xt['mean_m']:+.2f} m rms {xt['rms_m']:.2f} m max {xt['max_m']:.2f} m"
+                   if xt.get("n") else ""))
+        if args.out:
+            from pathlib import Path
+
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            (Path(args.out) / f"survey_{book.survey_id}.json").write_text(json.dumps(fig, indent=1))
+        if args.plot:
+            name = args.plot if len(books) == 1 else args.plot.replace(".png", f"_{book.survey_id}.png")
+            plot_report(book, name)
+            print(f"plot: {name}")
     return 0
 
 

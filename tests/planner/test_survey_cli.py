@@ -48,3 +48,29 @@ def test_survey_heading_and_depth_swath(capsys):
 def test_survey_refuses_bad_input(argv, message, capsys):
     assert main(argv) == 1
     assert message in capsys.readouterr().err
+
+
+def test_survey_report_of_a_state_db(tmp_path, capsys):
+    import numpy as np
+    from shapely.geometry import box
+
+    from gcs.store import Store
+    from gcs.survey import SurveyBook, to_record
+    from planner.survey_area import plan_lines
+
+    area = box(0.0, 0.0, 300.0, 144.0)
+    book = SurveyBook("bay", area, area.buffer(60.0), plan_lines(area, 40.0, 0.1, water=area.buffer(60.0)))
+    book.allocate({1: (-30.0, 0.0)})
+    a, b = book.lines.xy_m[0]
+    for f in np.linspace(-0.1, 1.1, 400):
+        book.observe(1, *(a + f * (b - a)))
+    book.update()
+    store = Store(tmp_path / "gcs.db")
+    store.save_surveys({"bay": to_record(book)})
+    store.close()
+    png = tmp_path / "report.png"
+    assert main(["survey", "--report", str(tmp_path / "gcs.db"), "--plot", str(png), "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert f"survey bay: {100 * book.coverage():.2f} % covered, lines 1 done" in text
+    assert "cross-track mean +0.00 m" in text
+    assert png.stat().st_size > 10_000 and (tmp_path / "survey_bay.json").exists()
