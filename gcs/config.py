@@ -228,6 +228,7 @@ class SurveyConfig(_Table):
     line_heading_deg: Annotated[float, Meta(ge=-360, le=360)] | None = None
     policy: Literal["auto", "manual"] = "auto"
     update_period_s: Annotated[float, Meta(ge=0.1, le=600)] = 2.0
+    reallocate_after_s: Annotated[float, Meta(ge=0, le=3600)] = 10.0  # lost this long before its lines move
 
 
 class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

@@ -291,7 +291,7 @@ class GcsService:
         # those notices are the fleet's news, said without -v.
         news: set[int] = set()
         actions = list(actions)
-        self.survey.observe(actions)
+        self.survey.observe(actions, self.clock())
         for a in actions:
             if isinstance(a, Send):
                 link = self.links.get(a.link)

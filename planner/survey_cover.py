@@ -165,7 +165,8 @@ def line_coverage(lines: SurveyLines, cells: list, footprint: Region | Polygon,
     return out
 
 
-def holiday_polygons(area: Region, footprint: Region | Polygon, min_holiday_m2: float = MIN_HOLIDAY_M2) -> list[Polygon]:
+def holiday_polygons(area: Region, footprint: Region | Polygon,
+                     min_holiday_m2: float = MIN_HOLIDAY_M2) -> list[Polygon]:
     """The parts of ``area`` the footprint misses, larger than ``min_holiday_m2``."""
     gap = area.difference(footprint)
     return [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_holiday_m2]

@@ -245,8 +245,9 @@ def write_plan(plan: Any, origin: GeoOrigin, out_dir: str | Path) -> list[Path]:
             lid = plan.lines.ids[v.line]
             feats.append({"type": "Feature", "properties": {"kind": "line", "line_id": lid, "boat": b.vessel,
                                                            "order": k, "eta_s": round(float(b.t_end_s[k]), 1)},
-                          "geometry": {"type": "LineString", "coordinates": [[round(float(a[1]), 7), round(float(a[0]), 7)],
-                                                                             [round(float(z[1]), 7), round(float(z[0]), 7)]]}})
+                          "geometry": {"type": "LineString", "coordinates": [
+                              [round(float(a[1]), 7), round(float(a[0]), 7)],
+                              [round(float(z[1]), 7), round(float(z[0]), 7)]]}})
             rows.append((lid, b.vessel, k, round(float(length[v.line]), 1), round(float(b.t_end_s[k]), 1)))
         f = out / f"boat_{b.vessel}.geojson"
         f.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")

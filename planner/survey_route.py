@@ -295,7 +295,8 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
         prev = v
     # A boat that starts right next to its first waypoint cannot turn there: head for the next.
     drop = 0
-    while len(pts) - drop > 3 and not _fits(np.stack([pts[0], pts[1 + drop], pts[2 + drop]]), limits or VehicleLimits()) \
+    lim = limits or VehicleLimits()
+    while len(pts) - drop > 3 and not _fits(np.stack([pts[0], pts[1 + drop], pts[2 + drop]]), lim) \
             and transits.visible(pts[0], pts[2 + drop])[0] and all(a > 2 + drop for a, _ in spans):
         drop += 1
     if drop:

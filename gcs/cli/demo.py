@@ -19,7 +19,9 @@ PROGRESS_EVERY_S = 10.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--boats", type=int, default=3, help="number of SITL boats (default 3)")
+    parser.add_argument("--boats", type=int, default=None, help="number of SITL boats (default 3; 4 with --survey)")
+    parser.add_argument("--survey", action="store_true",
+                        help="a fleet survey of the Limfjord area instead of missions; the last boat drops out halfway")
     parser.add_argument("--standard-boats", type=int, default=0, metavar="M",
                         help="M more boats as stock ArduPilot boats (no oceano dialect), driven through MAVSDK")
     parser.add_argument("--duration", type=float, default=900.0, metavar="S",
@@ -151,11 +153,16 @@ def run(args: argparse.Namespace) -> int:
     if args.standard_boats < 0:
         print("oceano demo: --standard-boats >= 0 please", file=sys.stderr)
         return 2
+    if args.boats is None:
+        args.boats = 4 if args.survey else 3
+    if args.survey and (args.boats < 2 or args.standard_boats):
+        print("oceano demo: --survey needs --boats >= 2 (one drops out) and no --standard-boats", file=sys.stderr)
+        return 2
     if args.boats < 1 or args.speed <= 0 or not 0 <= args.loss < 1 or not args.duration > 0:
         print("oceano demo: --boats >= 1, --speed > 0, --duration > 0 and --loss in [0, 1) please", file=sys.stderr)
         return 2
     tty = sys.stdout.isatty()
-    cfg = DemoConfig(boats=args.boats, loss=args.loss, speed=args.speed, duration_s=args.duration,
+    cfg = DemoConfig(boats=args.boats, survey=args.survey, loss=args.loss, speed=args.speed, duration_s=args.duration,
                      out=Path(args.out), summary_out=Path(args.summary_out) if args.summary_out else None,
                      seed=args.seed, standard_boats=args.standard_boats, consoles=args.consoles,
                      table_console=not args.no_table and tty, zenoh_port=args.zenoh_port)

@@ -35,7 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", metavar="STATE_DB",
                         help="instead of planning: the report of the surveys in a GCS state DB (--plot: the map)")
     who = parser.add_mutually_exclusive_group()
-    who.add_argument("--boats", type=int, default=None, metavar="N", help="number of boats (vessel ids 1..N; default 2)")
+    who.add_argument("--boats", type=int, default=None, metavar="N",
+                     help="number of boats (vessel ids 1..N; default 2)")
     who.add_argument("--vessels", type=_vessels, metavar="IDS", help="vessel ids, comma-separated")
     parser.add_argument("--swath", type=float, default=40.0, metavar="M", help="sensor swath width, m (default 40)")
     parser.add_argument("--depth", type=float, metavar="M",

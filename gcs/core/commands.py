@@ -189,7 +189,8 @@ def _convert(verb: str, arg: Arg, value: Any) -> Any:
         try:
             ids = [check_vessel(v) for v in value]
         except VesselIdError:
-            raise CommandError(f"{verb}: {arg.name}={_short(value)}: expected {arg.allowed()}", verb, arg.name) from None
+            raise CommandError(f"{verb}: {arg.name}={_short(value)}: expected {arg.allowed()}", verb,
+                               arg.name) from None
         if len(set(ids)) != len(ids):
             raise CommandError(f"{verb}: {arg.name}={_short(value)}: expected {arg.allowed()}", verb, arg.name)
         return ids

@@ -24,6 +24,7 @@ class DemoConfig:
     spacing_m: float = 2.0
     offsets_m: tuple[tuple[float, float], ...] = field(default=())
     standard_boats: int = 0  # stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK
+    survey: bool = False  # the Limfjord survey area shared by the boats, the last one dropped (gcs.demo.survey)
 
     @property
     def summary_path(self) -> Path:

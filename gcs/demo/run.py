@@ -81,7 +81,12 @@ def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, 
              "[planner]", f"spacing_m = {cfg.spacing_m}", ""]
     if mav_out_port is not None:
         lines += ["[mavlink_out]", f'url = "udpout:127.0.0.1:{mav_out_port}"', ""]
-    for i in range(cfg.boats + cfg.standard_boats):
+    if cfg.survey:
+        from .survey import gcs_config_lines
+
+        top, table = gcs_config_lines(cfg)
+        lines = top + lines + table
+    for i in range(0 if cfg.survey else cfg.boats + cfg.standard_boats):
         off = cfg.offsets_m[i] if i < len(cfg.offsets_m) else boat_offset(i)
         lines += ["[[mission]]", f"sysid = {i + 1}", f"file = {json.dumps(str(mission))}",
                   f"offset_m = [{off[0]}, {off[1]}]", "start = true", ""]
@@ -270,6 +275,10 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
     wall_s = time.monotonic() - t0
     finished = {s: bool(p.get("mission", {}).get("finished")) for s, p in latest.items()}
     summary = summarise(cfg, finished, ended=ended, wall_s=wall_s)
+    if cfg.survey:
+        from .survey import write_report
+
+        summary["survey"] = write_report(cfg, log)
     try:
         summary["plots"] = [str(p) for p in plot_demo(cfg, summary)]
     except Exception as exc:  # plots are a convenience; the summary stands without them
@@ -283,6 +292,7 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
 def _stop_fleet(procs: Processes) -> None:
     """The boats first (they write their truth), then the relays, consoles and the GCS."""
     procs.stop("sim")
+    procs.stop("sim_drop")
     procs.stop("sim_std")
     procs.stop_all()
 
@@ -325,7 +335,16 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
         # Its table comes through a pipe, so that the caller draws it beside the progress.
         table = _TableReader(procs.start("console", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo"],
                                          output="pipe"))
-    procs.start("sim", PY + ["sim", "--boats", str(cfg.boats), "--gcs", f"udpout:127.0.0.1:{boats_port}",
+    watch = None
+    if cfg.survey:  # the last boat in a process of its own, stopped halfway (gcs.demo.survey)
+        from .survey import SurveyWatch
+
+        watch = SurveyWatch(cfg, procs, log)
+        procs.start("sim_drop", PY + ["sim", "--boats", "1", "--sysid-base", str(cfg.boats), "--gcs",
+                                      f"udpout:127.0.0.1:{boats_port}", "--speed", str(cfg.speed), "--seed",
+                                      str(cfg.seed + 7), "--duration", str(cfg.duration_s)])
+    procs.start("sim", PY + ["sim", "--boats", str(cfg.boats - (1 if cfg.survey else 0)), "--gcs",
+                             f"udpout:127.0.0.1:{boats_port}",
                              "--speed", str(cfg.speed), "--seed", str(cfg.seed), "--truth-out",
                              str(cfg.out / "truth.npz"), "--summary-out", str(cfg.out / "sim_summary.json"),
                              "--duration", str(cfg.duration_s)])
@@ -356,7 +375,10 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
             with open(cfg.out / "late_console.txt", "w") as f:
                 subprocess.run(PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--once", "--json"],
                                stdout=f, stderr=subprocess.STDOUT, timeout=30)
-        if len(progress.boats) == n_all and progress.finished == n_all:
+        if watch is not None and watch.poll():
+            log(f"survey complete after {sim_t:.0f} simulated s")
+            return "finished", latest
+        if watch is None and len(progress.boats) == n_all and progress.finished == n_all:
             log(f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s")
             return "finished", latest
         if stop.is_set():

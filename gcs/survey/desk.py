@@ -33,12 +33,17 @@ class DeskConfig:
 
     policy: str = "auto"
     update_period_s: float = 2.0
+    #: A boat's lines go to the others once it has been lost this long (s): a boat behind a lossy
+    #: link is lost and found again within seconds, and reallocating each time churns every route.
+    reallocate_after_s: float = 10.0
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise SurveyError(f"survey policy {self.policy!r}: expected one of {POLICIES}")
         if not (math.isfinite(self.update_period_s) and 0.1 <= self.update_period_s <= 600):
             raise SurveyError(f"survey update_period_s = {self.update_period_s!r}: expected 0.1..600 s")
+        if not (math.isfinite(self.reallocate_after_s) and 0 <= self.reallocate_after_s <= 3600):
+            raise SurveyError(f"survey reallocate_after_s = {self.reallocate_after_s!r}: expected 0..3600 s")
 
 
 class SurveyDesk:
@@ -48,7 +53,7 @@ class SurveyDesk:
         self.core = core
         self.config = config
         self.surveys: dict[str, SurveyBook] = {}
-        self.lost: set[int] = set()
+        self.lost: dict[int, float] = {}  # vessel -> when it was lost (s)
         self.dirty: set[str] = set()
         self._next_update_s = -math.inf
         self._out: list[tuple[str, str, dict]] = []
@@ -70,7 +75,7 @@ class SurveyDesk:
             return self.status(book), []
         if action == "reallocate":
             vids = args.get("vessels")
-            boats = sorted(vids) if vids else sorted(book.boats - self.lost)
+            boats = sorted(vids) if vids else sorted(book.boats - set(self.lost))
             actions = self._reallocate(book, boats, now_s)
             return self.status(book), actions
         # stop: every boat of the survey holds station; the record stays (start again to resume)
@@ -150,7 +155,7 @@ class SurveyDesk:
 
     def status(self, book: SurveyBook) -> dict:
         return {"survey": book.survey_id, "coverage_pct": round(100 * book.coverage(), 2), "counts": book.counts(),
-                "complete": book.complete, "boats": sorted(book.boats), "lost": sorted(self.lost & book.boats),
+                "complete": book.complete, "boats": sorted(book.boats), "lost": sorted(set(self.lost) & book.boats),
                 "reallocations": book.reallocations,
                 "lines": {v: book.lines_of(v) for v in sorted(book.boats)}}
 
@@ -164,10 +169,10 @@ class SurveyDesk:
                     book.observe(a.vid, x, y)
         elif isinstance(a, Alive):
             if a.alive:
-                self.lost.discard(a.vid)
+                self.lost.pop(a.vid, None)
                 self._back.add(a.vid)
             else:
-                self.lost.add(a.vid)
+                self.lost.setdefault(a.vid, now_s)
 
     def tick(self, now_s: float) -> list:
         """Update coverage when due; with the ``auto`` policy, reallocate. Returns core actions."""
@@ -182,7 +187,8 @@ class SurveyDesk:
                 self._out += [(sid, "lines", lines_payload(book)), (sid, "coverage", coverage_payload(book))]
             if self.config.policy != "auto" or book.complete or not book.boats:
                 continue
-            gone = book.boats & self.lost
+            wait = self.config.reallocate_after_s
+            gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}
             back = {v for v in self._back if v in book.tracks and v not in book.boats and v not in self.lost}
             # a boat at the end of its route while lines are left (holidays, or track lost across a
             # restart of the GCS): what is left is shared again

@@ -30,7 +30,8 @@ class SurveyShell:
                  execute: Callable[[list], None] = lambda actions: None,
                  fault: Callable[[str, BaseException], None] = lambda where, exc: None) -> None:
         self.config = config
-        self.desk = SurveyDesk(core, DeskConfig(policy=config.policy, update_period_s=config.update_period_s))
+        self.desk = SurveyDesk(core, DeskConfig(policy=config.policy, update_period_s=config.update_period_s,
+                                                reallocate_after_s=config.reallocate_after_s))
         core.verb_handlers["survey"] = self.desk.command
         self.core = core
         self.store = store
@@ -62,9 +63,9 @@ class SurveyShell:
             log.info("resumed %d survey(s): %s", len(books), ", ".join(
                 f"{b.survey_id} {100 * b.coverage():.1f} % covered" for b in books))
 
-    def observe(self, actions: list) -> None:
+    def observe(self, actions: list, now_s: float) -> None:
         for a in actions:
-            self.desk.on_action(a, 0.0)
+            self.desk.on_action(a, now_s)
 
     def tick(self, now_s: float) -> None:
         """Start the configured survey when it can, update, publish, persist."""

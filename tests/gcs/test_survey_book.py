@@ -81,7 +81,8 @@ def test_record_round_trip_resumes_the_states_and_refuses_a_bad_record():
                        (dict(doc, lines=[["x", 0, 0, 0]]), "lines"), (dict(doc, tracks={"1": [0.0]}), "tracks")):
         with pytest.raises(SurveyError, match=field):
             from_record(bad)
-    for payload, schema in ((plan_payload(book), "oceano.survey.plan/1"), (lines_payload(book), "oceano.survey.lines/1"),
+    for payload, schema in ((plan_payload(book), "oceano.survey.plan/1"),
+                            (lines_payload(book), "oceano.survey.lines/1"),
                             (coverage_payload(book), "oceano.survey.coverage/1")):
         assert payload["schema"] == schema and len(__import__("json").dumps(payload)) < 4_000
 

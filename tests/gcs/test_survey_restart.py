@@ -85,7 +85,8 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
 
     first = gcs("run1")
     sim = subprocess.Popen(PY + ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", str(SPEED),
-                                 "--gcs-timeout", "30", "--duration", "3000"], stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT)
+                                 "--gcs-timeout", "30", "--duration", "3000"],
+                           stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT)
     second = None
     try:
         def some_done():

@@ -1,0 +1,93 @@
+"""``oceano demo --survey``: the bundled Limfjord survey area, shared by the demo's boats, one dropped.
+
+The GCS gets a ``[survey]`` table (the bundled ``limfjord`` area, every demo boat) and a state DB
+instead of missions. The last boat runs in a process of its own (``sim_drop``), stopped once the
+survey is :data:`DROP_AT` covered: the GCS sees it lost and gives its lines to the others. The
+survey's progress is read from the GCS's state DB (its survey record, what a restarted GCS would
+resume from); the run ends when every line is done. At the end :func:`write_report` writes the
+coverage map (``survey.png``) and the figures (``survey.json``) of the final record.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+
+from .config import DemoConfig
+
+SURVEY_ID = "demo"
+#: The dropped boat's process is stopped once this fraction of the area is covered.
+DROP_AT = 0.5
+
+
+def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
+    """The GCS config's survey part: its top-level keys (a state DB) and its ``[survey]`` table."""
+    vessels = ", ".join(str(v) for v in range(1, cfg.boats + 1))
+    return (['state_db = "gcs.db"'],
+            ["[survey]", 'area = "limfjord"', f"vessels = [{vessels}]", f'id = "{SURVEY_ID}"', "swath_m = 40.0",
+             "overlap = 0.1", 'policy = "auto"', ""])
+
+
+def read_book(out: Path):
+    """The survey as the GCS last stored it (None before the first record)."""
+    from gcs.errors import SurveyError
+    from gcs.survey import from_record
+
+    db = out / "gcs.db"
+    if not db.exists():
+        return None
+    try:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1.0)
+        try:
+            row = con.execute("SELECT doc FROM survey WHERE id = ?", (SURVEY_ID,)).fetchone()
+        finally:
+            con.close()
+        return None if row is None else from_record(json.loads(row[0]))
+    except (sqlite3.Error, ValueError, SurveyError):
+        return None  # the GCS is writing it, or has not made the table yet: next time
+
+
+class SurveyWatch:
+    """Reads the survey's record now and then; drops the last boat at :data:`DROP_AT` coverage."""
+
+    def __init__(self, cfg: DemoConfig, procs, log) -> None:
+        self.cfg, self.procs, self.log = cfg, procs, log
+        self.dropped = False
+        self.coverage = 0.0
+        self.complete = False
+
+    def poll(self) -> bool:
+        """Whether the survey is complete."""
+        book = read_book(self.cfg.out)
+        if book is None:
+            return False
+        self.coverage, self.complete = book.coverage(), book.complete
+        if not self.dropped and self.coverage >= DROP_AT:
+            self.dropped = True
+            self.log(f"survey {100 * self.coverage:.0f} % covered: dropping boat {self.cfg.boats}")
+            self.procs.stop("sim_drop")
+        return self.complete
+
+
+def write_report(cfg: DemoConfig, log) -> dict | None:
+    """``survey.png`` and ``survey.json`` of the final record in ``cfg.out``; the figures, or None."""
+    from gcs.survey.report import plot_report, report_figures
+
+    book = read_book(cfg.out)
+    if book is None:
+        log("survey: no record in the state DB")
+        return None
+    fig = report_figures(book)
+    (cfg.out / "survey.json").write_text(json.dumps(fig, indent=1))
+    try:
+        plot_report(book, str(cfg.out / "survey.png"))
+    except Exception as exc:  # a plot is a convenience
+        log(f"survey plot failed: {exc}")
+    c = fig["counts"]
+    log(f"survey: {fig['coverage_pct']:.2f} % covered, {c['done']} of {len(book.lines)} lines done, "
+        f"{fig['holidays']} holidays, {fig['reallocations']} allocations; report {cfg.out / 'survey.png'}")
+    return fig
+
+
+__all__ = ["DROP_AT", "SURVEY_ID", "SurveyWatch", "gcs_config_lines", "read_book", "write_report"]
