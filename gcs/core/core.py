@@ -97,7 +97,7 @@ class GcsCore:
         self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
                         "not_in_roster": 0, "reserved_sysid": 0}
         self.transmitter = Transmitter(self.registry, self.keys, config.timing, self.stats)
-        #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> (args, now_s) -> (reply, actions).
+        #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> handler(args, now_s).
         self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
 
     # -------------------------------------------------------------------- links

@@ -19,6 +19,9 @@ from .config import DemoConfig
 SURVEY_ID = "demo"
 #: The dropped boat's process is stopped once this fraction of the area is covered.
 DROP_AT = 0.5
+#: How long a boat is lost before its lines move, simulated s: the demo's boats share one loaded
+#: machine with everything else, and short silences are not drop-outs.
+REALLOCATE_AFTER_S = 30.0
 
 
 def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
@@ -26,7 +29,7 @@ def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
     vessels = ", ".join(str(v) for v in range(1, cfg.boats + 1))
     return (['state_db = "gcs.db"'],
             ["[survey]", 'area = "limfjord"', f"vessels = [{vessels}]", f'id = "{SURVEY_ID}"', "swath_m = 40.0",
-             "overlap = 0.1", 'policy = "auto"', ""])
+             "overlap = 0.1", 'policy = "auto"', f"reallocate_after_s = {REALLOCATE_AFTER_S}", ""])
 
 
 def read_book(out: Path):
