@@ -176,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
     show = _Bars() if tty and not args.json else _Lines()
     try:
         with show:
-            show.log(f"{cfg.boats + cfg.standard_boats} boats on the Limfjord mission, x{cfg.speed:g} the wall "
+            what = "surveying the Limfjord area (one drops out halfway)" if cfg.survey else "on the Limfjord mission"
+            show.log(f"{cfg.boats + cfg.standard_boats} boats {what}, x{cfg.speed:g} the wall "
                      f"clock, at most {cfg.duration_s:g} simulated s; output in {cfg.out}/ (Ctrl-C: stop and "
                      "write the summary)")
             summary = run_demo(cfg, log=show.log, on_progress=show.update, stop=stop)
