@@ -155,6 +155,10 @@ def merges_straight(lines: SurveyLines, i: int, fi: bool, j: int, fj: bool, run_
     entry_j, _ = line_ends(lines, fj, run_out, np.array([j]))
     end_i = lines.xy_m[i, 1 if fi else 0]
     u = exit_i[0] - end_i
+    d = lines.xy_m[j] - end_i
+    across = np.abs(d @ np.array([-u[1], u[0]])) / max(float(np.hypot(*u)), 1e-12)
+    if float(across.max()) > 1e-6:  # infill lines share a row number but not a line
+        return False
     return float(np.dot(entry_j[0] - exit_i[0], u)) <= 0.0
 
 
@@ -267,8 +271,10 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
             prev = v
             continue
         if prev is not None and merges_straight(lines, prev.line, prev.forward, v.line, v.forward, run_out):
-            pts.pop()  # the previous run-out: sail on through the gap
-            pts.pop()  # and the previous line's end
+            pts.pop()  # the previous run-out: sail on straight through the gap (the ends are collinear)
+            start = entry + run_out * (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12)
+            if np.hypot(*(start - pts[-1])) > 1e-3:
+                pts.append(start)
             start_idx = len(pts) - 1
         else:
             if prev is not None:
