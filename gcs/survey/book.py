@@ -28,12 +28,15 @@ from shapely.geometry import Polygon
 
 from planner import VehicleLimits
 from planner.survey_alloc import Boat, allocate
-from planner.survey_area import MIN_LINE_M, Region, SurveyLines
+from planner.survey_area import MIN_LINE_M, Region, SurveyLines, run_out_m
 from planner.survey_cover import cross_track_stats, line_cells, line_coverage, swath_footprint
 
 from ..errors import SurveyError
 
 LINE_STATES = ("pending", "running", "partial", "done")
+#: Sub-lines re-queued keep this clearance from the shore and exclusion zones (half the planner's
+#: default: what the first plan's lines may reach), m.
+SAILABLE_CLEARANCE_M = 2.0
 #: Track decimation: a point is kept once the boat is this far from the last kept one, m.
 TRACK_STEP_M = 1.0
 #: Bound on each boat's stored track (a 400 km survey line budget at 1 m steps).
@@ -97,6 +100,7 @@ class SurveyBook:
         self.limits = limits
         self.book = {lid: Line(lid, lines.xy_m[i].copy()) for i, lid in enumerate(lines.ids)}
         self._cells = line_cells(lines, area)
+        self._sailable = water.buffer(-(run_out_m(limits) + SAILABLE_CLEARANCE_M * 0.5))
         self._index = lines.index()
         self.tracks: dict[int, list[tuple[float, float]]] = {}
         self._fresh: dict[int, int] = {}  # vessel -> index of its first point not yet in the footprint
@@ -124,16 +128,30 @@ class SurveyBook:
                 continue
             a, b = ln.xy_m
             u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
-            for k, (s0, s1) in enumerate(ln.holidays_m):
-                if s1 - s0 < max(MIN_REQUEUE_M, MIN_LINE_M):
-                    continue
-                ids.append(f"{lid}/{k + 1}")
-                xy.append(np.stack([a + s0 * u, a + s1 * u]))
-                rows.append(self.lines.row[i])
+            n = 0
+            for s0, s1 in ln.holidays_m:
+                # only what a boat can reach: the part of the holiday in the sailable water (a
+                # holiday by an exclusion zone, inside the run-out it needs, stays a holiday)
+                for p0, p1 in self._sailable_spans(a + s0 * u, a + s1 * u):
+                    if float(np.hypot(*(p1 - p0))) < max(MIN_REQUEUE_M, MIN_LINE_M):
+                        continue
+                    n += 1
+                    ids.append(f"{lid}/{n}")
+                    xy.append(np.stack([p0, p1]))
+                    rows.append(self.lines.row[i])
         if not ids:
             return None
         return SurveyLines(tuple(ids), np.asarray(xy), np.asarray(rows, float), self.lines.swath_m,
                            self.lines.spacing_m, self.lines.heading_rad)
+
+    def _sailable_spans(self, p0: np.ndarray, p1: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        cut = self._sailable.intersection(shapely.LineString([p0, p1]))
+        out = []
+        for g in getattr(cut, "geoms", [cut]):
+            if isinstance(g, shapely.LineString) and g.length > 0:
+                c = np.asarray(g.coords)
+                out.append((c[0], c[-1]) if np.dot(c[-1] - c[0], p1 - p0) >= 0 else (c[-1], c[0]))
+        return out
 
     def allocate(self, boats: dict[int, tuple[float, ...]]) -> list[Assignment]:
         """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or ``(x_m, y_m, heading_rad)``,
@@ -258,7 +276,9 @@ class SurveyBook:
 
     @property
     def complete(self) -> bool:
-        return all(ln.state == "done" for ln in self.book.values())
+        """Every line done, or nothing a boat can reach left to sail (holidays inside the margin
+        kept from the shore and exclusion zones stay holidays, in the report)."""
+        return all(ln.state == "done" for ln in self.book.values()) or self.remaining() is None
 
     def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
         """Uncovered parts of the area larger than ``min_m2``."""

@@ -23,6 +23,8 @@ from .book import SurveyBook
 from .record import coverage_payload, lines_payload, plan_payload
 
 POLICIES = ("auto", "manual")
+#: After a reallocation that could not be planned, the next try waits this long (s).
+RETRY_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,9 @@ class SurveyDesk:
         self._next_update_s = -math.inf
         self._out: list[tuple[str, str, dict]] = []
         self._back: set[int] = set()  # boats found again since the last tick
-        self.stats = {"reallocations": 0, "assign_errors": 0}
+        self.stats = {"reallocations": 0, "assign_errors": 0, "reallocation_errors": 0}
+        self.last_error: str | None = None
+        self._retry_at: dict[str, float] = {}  # survey -> no reallocation before (s): after a failure
 
     # ------------------------------------------------------------ commands
     def command(self, args: dict, now_s: float) -> tuple[dict, list]:
@@ -156,7 +160,7 @@ class SurveyDesk:
     def status(self, book: SurveyBook) -> dict:
         return {"survey": book.survey_id, "coverage_pct": round(100 * book.coverage(), 2), "counts": book.counts(),
                 "complete": book.complete, "boats": sorted(book.boats), "lost": sorted(set(self.lost) & book.boats),
-                "reallocations": book.reallocations,
+                "reallocations": book.reallocations, "errors": dict(self.stats), "last_error": self.last_error,
                 "lines": {v: book.lines_of(v) for v in sorted(book.boats)}}
 
     # ------------------------------------------------------------ the core's actions
@@ -193,13 +197,15 @@ class SurveyDesk:
             # a boat at the end of its route while lines are left (holidays, or track lost across a
             # restart of the GCS): what is left is shared again
             idle = {v for v in book.boats - gone if self._finished(v)}
-            if gone or back or idle:
+            if (gone or back or idle) and now_s >= self._retry_at.get(sid, -math.inf):
                 keep = sorted((book.boats - gone) | back)
                 if keep:
                     try:
                         actions += self._reallocate(book, keep, now_s)
-                    except CommandError:
-                        pass  # counted; the next tick tries again
+                    except CommandError as exc:
+                        self.stats["reallocation_errors"] += 1  # tried again after RETRY_S
+                        self.last_error = str(exc)
+                        self._retry_at[sid] = now_s + RETRY_S
         self._back = set()
         return actions
 
