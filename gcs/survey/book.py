@@ -43,8 +43,13 @@ TRACK_STEP_M = 1.0
 MAX_TRACK_POINTS = 400_000
 #: A line is done when its holidays add up to less than this fraction of its cell.
 DONE_HOLIDAY_FRACTION = 0.005
-#: A holiday shorter than this along its line is not worth a line of its own, m.
-MIN_REQUEUE_M = 2.0
+#: A holiday shorter than this along its line is not worth a line of its own, m: the coverage of a
+#: track is judged straight over 15 m chords, so a shorter re-run between two turns would map
+#: nothing and be re-queued for ever. It stays a holiday in the report.
+MIN_REQUEUE_M = 15.0
+#: A re-queued stretch is sailed this much longer at each end (within its line), m, so that its
+#: straight run is long enough to be seen straight and its swath overlaps what is mapped.
+REQUEUE_EXTEND_M = 10.0
 #: A fused track maps while it turns less than this, 1/m (a 100 m radius): looser than the plan's
 #: threshold, since 0.3 m of position noise over the 10 m chords reads as ~0.004 1/m of curvature.
 TRACK_MAX_CURVATURE_1PM = 0.01
@@ -130,6 +135,9 @@ class SurveyBook:
             u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
             n = 0
             for s0, s1 in ln.holidays_m:
+                if s1 - s0 < MIN_REQUEUE_M:
+                    continue
+                s0, s1 = max(0.0, s0 - REQUEUE_EXTEND_M), min(length, s1 + REQUEUE_EXTEND_M)
                 # only what a boat can reach: the part of the holiday in the sailable water (a
                 # holiday by an exclusion zone, inside the run-out it needs, stays a holiday)
                 for p0, p1 in self._sailable_spans(a + s0 * u, a + s1 * u):

@@ -48,7 +48,7 @@ def test_a_line_sailed_along_is_done_and_a_skipped_stretch_is_requeued():
     assert book.lines.ids[0] not in ids  # done: never sailed again
     assert f"{book.lines.ids[1]}/1" in ids and book.lines.ids[2] in ids and book.lines.ids[3] in ids
     sub = left.xy_m[ids.index(f"{book.lines.ids[1]}/1")]
-    assert np.hypot(*(sub[1] - sub[0])) == pytest.approx(200.0, abs=3.0)
+    assert np.hypot(*(sub[1] - sub[0])) == pytest.approx(210.0, abs=3.0)  # the holiday and 10 m of run-in
     plan = book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
     held = [lid for a in plan for lid in a.line_ids]
     assert sorted(held) == sorted(ids)  # everything left, once
