@@ -62,6 +62,7 @@ class SurveyDesk:
         self._back: set[int] = set()  # boats found again since the last tick
         self.stats = {"reallocations": 0, "assign_errors": 0, "reallocation_errors": 0}
         self.last_error: str | None = None
+        self._dropped: dict[str, set[int]] = {}  # survey -> boats whose lines went to others when lost
         self._retry_at: dict[str, float] = {}  # survey -> no reallocation before (s): after a failure
 
     # ------------------------------------------------------------ commands
@@ -193,11 +194,21 @@ class SurveyDesk:
                 continue
             wait = self.config.reallocate_after_s
             gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}
-            back = {v for v in self._back if v in book.tracks and v not in book.boats and v not in self.lost}
-            # a boat at the end of its route while lines are left (holidays, or track lost across a
-            # restart of the GCS): what is left is shared again
+            dropped = self._dropped.setdefault(sid, set())
+            # back: a boat whose lines went to the others because it was lost (not one that simply
+            # had nothing left: it would be "back" at every flicker of its link)
+            back = {v for v in self._back if v in dropped and v not in self.lost}
+            # a boat at the end of its route while work it held is left (holidays, or track lost
+            # across a restart of the GCS): that work is shared again
             idle = {v for v in book.boats - gone if self._finished(v)}
+            if idle and not (gone or back):
+                left = book.remaining()
+                owners = set() if left is None else {book.book[lid.split("/")[0]].vessel for lid in left.ids}
+                if not owners & (idle | {None}):
+                    idle = set()
             if (gone or back or idle) and now_s >= self._retry_at.get(sid, -math.inf):
+                dropped |= gone
+                dropped -= back
                 keep = sorted((book.boats - gone) | back)
                 if keep:
                     try:
