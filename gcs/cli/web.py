@@ -1,0 +1,90 @@
+"""``oceano web``: the fleet on a map in any number of browsers, from one Zenoh client session.
+
+The server connects to the GCS's router (or any router of the mesh) like ``oceano console``,
+as the account ``--user`` (a reader's account shows the command buttons disabled; an operator's
+may hold, resume, start and assign routes, and Zenoh's access control decides), and serves the
+page and a WebSocket per browser on ``--listen`` (default ``127.0.0.1:8080``: this machine only;
+whoever reaches the page commands with this server's account). ``--mission`` draws the mission's
+water polygon, geofence and waypoints under the vessels (a file, or a bundled mission's name).
+``--replay states.jsonl`` plays a GCS's recorded states instead, at ``--replay-speed``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from gcs.cli._zenoh_client import add_client_arguments, client_config
+
+COMMAND = "web"
+HELP = "serve a live map console of a fleet to browsers (WebSocket; offline, no CDN)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_client_arguments(parser)
+    parser.add_argument("--listen", default="127.0.0.1:8080", metavar="HOST:PORT",
+                        help="where browsers connect (default 127.0.0.1:8080; port 0: a free one)")
+    parser.add_argument("--mission", default=None, metavar="FILE",
+                        help="mission file (TOML/GeoJSON) or bundled name (limfjord) for the base map")
+    parser.add_argument("--replay", default=None, metavar="STATES_JSONL",
+                        help="play a GCS's recorded states.jsonl instead of connecting")
+    parser.add_argument("--replay-speed", type=float, default=1.0, metavar="X",
+                        help="replay X times faster than recorded (default 1)")
+    parser.add_argument("--replay-loop", action="store_true", help="start the replay again at its end")
+    parser.add_argument("--max-rate", type=float, default=20.0, metavar="HZ",
+                        help="most updates a second to one browser; between them the latest value wins (default 20)")
+    parser.add_argument("--wait", type=float, default=5.0, metavar="S",
+                        help="how long to wait for the router at start and for query replies (default 5)")
+    parser.add_argument("--command-timeout", type=float, default=5.0, metavar="S",
+                        help="how long a command waits for the GCS's reply (default 5)")
+
+
+def _listen(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"--listen {text!r}: expected HOST:PORT, e.g. 127.0.0.1:8080")
+    return host.strip("[]"), int(port)
+
+
+def run(args: argparse.Namespace) -> int:
+    import asyncio
+    import signal
+    import sys
+    from pathlib import Path
+
+    from gcs.bus import BusError
+    from gcs.errors import GcsError
+    from gcs.web.run import WebOptions, serve
+
+    try:
+        host, port = _listen(args.listen)
+        if not args.max_rate > 0 or not args.replay_speed > 0 or not args.command_timeout > 0:
+            raise ValueError("--max-rate, --replay-speed and --command-timeout must be > 0")
+        basemap = None
+        if args.mission:
+            from gcs.web.basemap import load_basemap
+
+            basemap = load_basemap(args.mission)
+        bus = None if args.replay else client_config(args, connect_timeout_s=max(0.0, args.wait))
+    except (ValueError, BusError, GcsError) as exc:
+        print(f"oceano web: {exc}", file=sys.stderr)
+        return 2
+    opts = WebOptions(fleet=args.fleet, host=host, port=port, bus=bus,
+                      replay=Path(args.replay) if args.replay else None, replay_speed=args.replay_speed,
+                      replay_loop=args.replay_loop, basemap=basemap, max_rate_hz=args.max_rate,
+                      command_timeout_s=args.command_timeout)
+
+    async def main() -> dict:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        return await serve(opts, lambda url: print(f"oceano web: fleet {args.fleet!r} at {url}", flush=True), stop)
+
+    try:
+        stats = asyncio.run(main())
+    except (BusError, OceanoError, OSError) as exc:
+        print(f"oceano web: {exc}", file=sys.stderr)
+        return 1
+    print(f"oceano web: stopped; {stats.get('connections', 0)} browser connection(s), "
+          f"{stats.get('frames', 0)} frames sent", file=sys.stderr)
+    return 0

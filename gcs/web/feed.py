@@ -1,0 +1,162 @@
+"""The web console's model: the events of a fleet watch in, messages for browsers out (sans-IO).
+
+:class:`WebFeed` keeps the fleet as :class:`gcs.console.FleetView` does for the terminal console
+(the same validation: schema, key space, stale replies; the same re-query when a GCS's
+queryables come back, via :class:`gcs.console.ConsoleFeed`) and turns each change into a
+message a browser understands, a JSON object with a type ``t``:
+
+- ``state``, ``path``, ``link`` (``v``: vessel id, ``d``: the bus payload as the GCS put it),
+- ``alive`` (``v``, ``alive``: the vessel's liveliness token),
+- ``alert`` (``level`` ``warn``/``info``, ``text``, ``utc``): a vessel lost or back, out of the
+  geofence or back inside, a refused command (:meth:`WebFeed.alert`),
+- ``access`` (``command``: whether this server's account reaches the ``command`` queryable).
+
+Each message comes with its coalescing key (:class:`gcs.web.outbox.Outbox`): ``(kind, vessel)``
+for the latest-value kinds, None for alerts. :meth:`WebFeed.snapshot` is everything a browser
+that (re)connects needs at once. The geofence test runs here, on the water polygon in the
+fleet's local frame (m), with shapely.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Hashable, Iterable
+from typing import Any
+
+import shapely
+
+from gcs.bus.client import Presence, Received, WatchEvent
+from gcs.bus.keys import parse_vessel_key
+from gcs.console import ConsoleFeed, FleetView
+
+Message = tuple[Hashable | None, dict]
+#: Alerts a browser that connects late still sees.
+RECENT_ALERTS = 50
+
+
+def utc_text(wall_s: float) -> str:
+    """``2026-12-17T04:38:07Z`` of a wall time (s since the epoch)."""
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(wall_s))
+
+
+class WebFeed:
+    """Watch events in, browser messages out, for one fleet.
+
+    Parameters
+    ----------
+    fleet : str
+        The fleet watched.
+    fence : shapely geometry or None
+        The water polygon in the fleet's local ENU frame (m): a vessel outside raises an alert.
+    stale_after_s : float
+        As :class:`gcs.console.FleetView`.
+    """
+
+    def __init__(self, fleet: str, fence=None, stale_after_s: float = 5.0,
+                 matching: dict[str, bool] | None = None) -> None:
+        self.view = FleetView(fleet, stale_after_s=stale_after_s)
+        self.console = ConsoleFeed(self.view, json_lines=False, matching=matching or {})
+        self.fence = fence
+        if fence is not None:
+            shapely.prepare(fence)
+        self.can_command = False
+        self.alerts: deque[dict] = deque(maxlen=RECENT_ALERTS)
+        self._outside: set[int] = set()
+        self._lost: set[int] = set()
+
+    @property
+    def fleet(self) -> str:
+        return self.view.fleet
+
+    def set_matching(self, matching: dict[str, bool]) -> None:
+        """Each kind's querier status when the watch declared it (see :class:`ConsoleFeed`)."""
+        self.console.matching = dict(matching)
+
+    def handle(self, event: WatchEvent, now_s: float) -> tuple[list[Message], list[str]]:
+        """Apply one event at wall time ``now_s`` (s); returns the messages and the kinds to ask again."""
+        applied = self.view.applied
+        reaction = self.console.handle(event, now_s)
+        out: list[Message] = []
+        if isinstance(event, Received) and self.view.applied != applied:
+            _, vid, kind = parse_vessel_key(event.key)  # applied: so a vessel key of this fleet
+            view = self.view.vessels[vid]
+            payload = getattr(view, kind)
+            out.append(((kind, vid), {"t": kind, "v": vid, "d": payload}))
+            if kind == "state":
+                out += self._check_fence(vid, payload, now_s)
+            elif kind == "link":
+                out += self._check_link(vid, payload, now_s)
+        elif isinstance(event, Presence):
+            parsed = parse_vessel_key(event.key)
+            if parsed is not None and parsed[1] in self.view.vessels:
+                vid = parsed[1]
+                out.append((("alive", vid), {"t": "alive", "v": vid, "alive": self.view.vessels[vid].alive}))
+                out += self._lost_changed(vid, not event.alive, "its liveliness token was withdrawn", now_s)
+        return out, reaction.ask
+
+    def set_access(self, can_command: bool) -> Message:
+        """Whether this server's account reaches the ``command`` queryable (the ACL says so)."""
+        self.can_command = bool(can_command)
+        return ("access",), {"t": "access", "command": self.can_command}
+
+    def alert(self, level: str, text: str, now_s: float, vessel: int | None = None) -> Message:
+        """An alert for every browser (kept for late joiners)."""
+        msg = {"t": "alert", "level": level, "text": text, "utc": utc_text(now_s), "v": vessel}
+        self.alerts.append(msg)
+        return None, msg
+
+    def snapshot(self) -> list[dict]:
+        """Every message a browser needs on (re)connecting: access, recent alerts, each vessel."""
+        out: list[dict] = [{"t": "access", "command": self.can_command}, *self.alerts]
+        for vid in sorted(self.view.vessels):
+            view = self.view.vessels[vid]
+            if view.alive is not None:
+                out.append({"t": "alive", "v": vid, "alive": view.alive})
+            for kind in ("path", "link", "state"):
+                payload = getattr(view, kind)
+                if payload is not None:
+                    out.append({"t": kind, "v": vid, "d": payload})
+        return out
+
+    # ------------------------------------------------------------------ alerts
+    def _check_fence(self, vid: int, state: dict, now_s: float) -> list[Message]:
+        if self.fence is None:
+            return []
+        x, y = state.get("x_m"), state.get("y_m")
+        if not (_finite(x) and _finite(y)):
+            return []
+        inside = bool(shapely.contains_xy(self.fence, x, y))
+        if not inside and vid not in self._outside:
+            self._outside.add(vid)
+            return [self.alert("warn", f"vessel {vid} is outside the geofence at x {x:.1f} m, y {y:.1f} m",
+                               now_s, vid)]
+        if inside and vid in self._outside:
+            self._outside.discard(vid)
+            return [self.alert("info", f"vessel {vid} is back inside the geofence", now_s, vid)]
+        return []
+
+    def _check_link(self, vid: int, link: dict, now_s: float) -> list[Message]:
+        lost = link.get("lost")
+        if not isinstance(lost, bool):
+            return []
+        return self._lost_changed(vid, lost, "the GCS hears nothing from it", now_s)
+
+    def _lost_changed(self, vid: int, lost: bool, why: str, now_s: float) -> list[Message]:
+        if lost and vid not in self._lost:
+            self._lost.add(vid)
+            return [self.alert("warn", f"vessel {vid} lost: {why}", now_s, vid)]
+        if not lost and vid in self._lost:
+            self._lost.discard(vid)
+            return [self.alert("info", f"vessel {vid} is back", now_s, vid)]
+        return []
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def messages_only(items: Iterable[Message]) -> list[dict]:
+    """The messages of ``(key, message)`` pairs."""
+    return [msg for _, msg in items]

@@ -1,0 +1,68 @@
+"""Run the web console: the server, and either a live Zenoh fleet or a replay, until stopped.
+
+:func:`serve` is what ``oceano web`` calls: it builds the feed, the server and its source on one
+asyncio loop, prints the address (``ready``), and runs until ``stop`` is set (Ctrl-C, SIGTERM).
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from gcs.bus import BusConfig
+
+from .basemap import BaseMap
+from .feed import WebFeed
+from .server import WebServer
+
+
+@dataclass(frozen=True)
+class WebOptions:
+    """What one web console serves, and where."""
+
+    fleet: str = "default"
+    host: str = "127.0.0.1"
+    port: int = 8080
+    bus: BusConfig | None = None  # live: the Zenoh client configuration
+    replay: Path | None = None  # replay: a states.jsonl file
+    replay_speed: float = 1.0
+    replay_loop: bool = False
+    basemap: BaseMap | None = None
+    max_rate_hz: float = 20.0
+    stale_after_s: float = 5.0
+    command_timeout_s: float = 5.0
+
+
+async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Event) -> dict:
+    """Serve until ``stop`` is set; ``ready(url)`` once listening. Returns the server's stats."""
+    from .bridge import ZenohFleet
+    from .replay import play, read_states
+
+    loop = asyncio.get_running_loop()
+    feed = WebFeed(opts.fleet, fence=opts.basemap.fence if opts.basemap else None, stale_after_s=opts.stale_after_s)
+    fleet = None
+    tasks = []
+    if opts.replay is not None:
+        records = read_states(opts.replay, opts.fleet)
+        server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="replay")
+    else:
+        server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="live")
+        fleet = ZenohFleet(opts.bus, feed, server, loop, command_timeout_s=opts.command_timeout_s)
+        server.commander = fleet.command
+        await loop.run_in_executor(None, fleet.open)
+    try:
+        host, port = await server.start(opts.host, opts.port)
+        if opts.replay is not None:
+            tasks.append(asyncio.ensure_future(play(records, opts.replay_speed, feed, server.publish,
+                                                    opts.replay_loop)))
+        ready(f"http://{host}:{port}/")
+        await stop.wait()
+    finally:
+        for task in tasks:
+            task.cancel()
+        await server.stop()
+        if fleet is not None:
+            await loop.run_in_executor(None, fleet.close)
+    return server.stats()

@@ -1,0 +1,267 @@
+"""The web console's HTTP side: the page, one WebSocket per browser, commands in, stats out.
+
+:class:`WebServer` is an aiohttp application. ``GET /`` is the page (its script and style ship
+in this package, ``static/``: nothing comes from a network), ``GET /ws`` a browser's
+WebSocket and ``GET /stats`` the server's counters. A browser first gets a ``hello`` (fleet,
+base map, verbs) and the snapshot of the fleet (:meth:`gcs.web.feed.WebFeed.snapshot`), then
+frames, each a JSON array of messages, at most ``max_rate_hz`` a second. Every message for a
+browser goes through its own :class:`gcs.web.outbox.Outbox` and its own sender task: a slow
+browser's socket only holds up its sender, its outbox keeps the latest value per key, and the
+fleet's updates (:meth:`WebServer.publish`) never wait on a socket.
+
+What a browser sends is input: one JSON object per frame, at most :data:`MAX_INPUT_BYTES`;
+``{"t": "command", "id": n, "verb": ..., "vessel": ...}`` for a verb of :data:`WEB_VERBS`,
+at most :data:`MAX_IN_FLIGHT` unanswered per browser. Whether a command is allowed is not
+decided here: it goes to the GCS's ``command`` queryable as this server's Zenoh account, and
+Zenoh's access control lets it through or not; the page greys the buttons when the account
+does not reach the queryable, and every command gets its reply (or the timeout) shown.
+A WebSocket opened from a page of another origin (a cross-site script) is refused.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections import Counter
+from collections.abc import Awaitable, Callable, Iterable
+from importlib import resources
+from urllib.parse import urlsplit
+
+import orjson
+from aiohttp import WSMsgType, web
+
+from .basemap import BaseMap
+from .feed import Message, WebFeed, utc_text
+from .outbox import Outbox
+
+#: What a browser may ask the GCS (``assign`` with ``waypoints`` drawn on the map).
+WEB_VERBS = ("hold", "resume", "start", "assign", "status")
+#: The arguments a browser may pass on, by name (the GCS validates their values).
+WEB_ARGS = ("vessel", "waypoints", "start", "closed")
+MAX_INPUT_BYTES = 64 * 1024
+MAX_IN_FLIGHT = 4
+_STATIC = ("index.html", "app.js", "app.css")
+_TYPES = {"html": "text/html", "js": "text/javascript", "css": "text/css"}
+
+Commander = Callable[[dict], Awaitable[dict]]
+
+
+class _Client:
+    """One browser: its socket, outbox, wake-up and counters."""
+
+    __slots__ = ("ws", "outbox", "wake", "in_flight", "frames", "messages", "task")
+
+    def __init__(self, ws: web.WebSocketResponse, outbox: Outbox) -> None:
+        self.ws = ws
+        self.outbox = outbox
+        self.wake = asyncio.Event()
+        self.in_flight = 0
+        self.frames = 0
+        self.messages = 0
+        self.task: asyncio.Task | None = None
+
+    def put(self, key, message: dict) -> None:
+        self.outbox.put(key, message)
+        self.wake.set()
+
+
+class WebServer:
+    """The aiohttp application of the web console.
+
+    Parameters
+    ----------
+    feed : WebFeed
+        The fleet's model; the caller feeds it and hands its messages to :meth:`publish`.
+    commander : coroutine function or None
+        Sends one command to the GCS and returns its reply envelope; None: a replay, no commands.
+    basemap : BaseMap or None
+        Drawn under the vessels.
+    max_rate_hz : float
+        Most frames a second to one browser (its updates in between are coalesced).
+    mode : str
+        ``live`` or ``replay`` (shown on the page).
+    """
+
+    def __init__(self, feed: WebFeed, commander: Commander | None, basemap: BaseMap | None = None,
+                 max_rate_hz: float = 20.0, mode: str = "live") -> None:
+        if not max_rate_hz > 0:
+            raise ValueError(f"max_rate_hz={max_rate_hz!r}: must be > 0")
+        self.feed = feed
+        self.commander = commander
+        self.basemap = basemap
+        self.period_s = 1.0 / max_rate_hz
+        self.mode = mode
+        self.clients: set[_Client] = set()
+        self.counts: Counter[str] = Counter()
+        self.app = web.Application()
+        self.app.add_routes([web.get("/", self._page), web.get("/static/{name}", self._static),
+                             web.get("/ws", self._socket), web.get("/stats", self._stats),
+                             web.get("/favicon.ico", self._no_icon)])
+        self._runner: web.AppRunner | None = None
+        self._static_cache: dict[str, bytes] = {}
+
+    # ------------------------------------------------------------------ lifecycle
+    async def start(self, host: str, port: int) -> tuple[str, int]:
+        """Listen on ``host:port`` (0: a free port); returns the address bound."""
+        self._runner = web.AppRunner(self.app, handle_signals=False, access_log=None)
+        await self._runner.setup()
+        site = web.TCPSite(self._runner, host, port)
+        await site.start()
+        sock = site._server.sockets[0]  # the port actually bound, when 0 was asked
+        return sock.getsockname()[0], sock.getsockname()[1]
+
+    async def stop(self) -> None:
+        for client in list(self.clients):
+            await client.ws.close()
+        if self._runner is not None:
+            await self._runner.cleanup()
+
+    # ------------------------------------------------------------------ fleet side
+    def publish(self, messages: Iterable[Message]) -> None:
+        """Queue messages for every browser (call on the server's loop; never waits)."""
+        messages = list(messages)
+        if not messages:
+            return
+        self.counts["published"] += len(messages)
+        for client in self.clients:
+            for key, msg in messages:
+                client.outbox.put(key, msg)
+            client.wake.set()
+
+    # ------------------------------------------------------------------ HTTP
+    def _asset(self, name: str) -> bytes:
+        data = self._static_cache.get(name)
+        if data is None:
+            data = self._static_cache[name] = resources.files(__package__).joinpath("static", name).read_bytes()
+        return data
+
+    async def _page(self, request: web.Request) -> web.Response:
+        return web.Response(body=self._asset("index.html"), content_type="text/html", charset="utf-8")
+
+    async def _static(self, request: web.Request) -> web.Response:
+        name = request.match_info["name"]
+        if name not in _STATIC:
+            raise web.HTTPNotFound()
+        return web.Response(body=self._asset(name), content_type=_TYPES[name.rsplit(".", 1)[1]], charset="utf-8")
+
+    async def _no_icon(self, request: web.Request) -> web.Response:
+        return web.Response(status=204)
+
+    async def _stats(self, request: web.Request) -> web.Response:
+        return web.json_response(self.stats())
+
+    def stats(self) -> dict:
+        """Counters: browsers, frames, coalesced and dropped messages, refused input, commands."""
+        clients = list(self.clients)
+        return {**dict(self.counts), "clients": len(clients),
+                "pending": sum(len(c.outbox) for c in clients),
+                "coalesced_now": sum(c.outbox.coalesced for c in clients),
+                "vessels": len(self.feed.view.vessels), "can_command": self.feed.can_command}
+
+    async def _socket(self, request: web.Request) -> web.StreamResponse:
+        origin = request.headers.get("Origin")
+        if origin is not None and urlsplit(origin).netloc != request.host:
+            self.counts["refused_origin"] += 1
+            raise web.HTTPForbidden(text=f"WebSocket from origin {origin!r} refused: not this server's page")
+        ws = web.WebSocketResponse(max_msg_size=MAX_INPUT_BYTES, heartbeat=20.0)
+        await ws.prepare(request)
+        client = _Client(ws, Outbox())
+        hello = {"t": "hello", "fleet": self.feed.fleet, "mode": self.mode, "server_utc": utc_text(time.time()),
+                 "map": None if self.basemap is None else self.basemap.to_json(),
+                 "verbs": list(WEB_VERBS) if self.commander is not None else [],
+                 "max_rate_hz": 1.0 / self.period_s}
+        # Joined before the snapshot is taken (no await in between): what is published while
+        # the snapshot is on its way waits in the outbox, and is newer.
+        self.clients.add(client)
+        self.counts["connections"] += 1
+        first = orjson.dumps([hello, *self.feed.snapshot()]).decode()
+        try:
+            await ws.send_str(first)
+            client.task = asyncio.ensure_future(self._sender(client))
+            async for msg in ws:
+                if msg.type == WSMsgType.TEXT:
+                    self._on_input(client, msg.data)
+                elif msg.type == WSMsgType.BINARY:
+                    self._refuse(client, "binary", None, "binary frames are not read")
+        except ConnectionError:
+            self.counts["send_errors"] += 1
+        finally:
+            self.clients.discard(client)
+            if client.task is not None:
+                client.task.cancel()
+            self.counts["disconnections"] += 1
+        return ws
+
+    async def _sender(self, client: _Client) -> None:
+        loop = asyncio.get_running_loop()
+        last = -self.period_s
+        try:
+            while not client.ws.closed:
+                await client.wake.wait()
+                wait = last + self.period_s - loop.time()
+                if wait > 0:
+                    await asyncio.sleep(wait)  # the throttle: updates meanwhile coalesce
+                client.wake.clear()
+                if client.outbox.take_resync():
+                    batch = self.feed.snapshot()
+                    self.counts["resyncs"] += 1
+                else:
+                    batch = client.outbox.take()
+                if not batch:
+                    continue
+                last = loop.time()
+                await client.ws.send_str(orjson.dumps(batch).decode())
+                client.frames += 1
+                client.messages += len(batch)
+                self.counts["frames"] += 1
+                self.counts["messages"] += len(batch)
+        except (ConnectionError, RuntimeError):
+            self.counts["send_errors"] += 1
+        finally:
+            self.counts["coalesced"] += client.outbox.coalesced
+            client.outbox.coalesced = 0
+
+    # ------------------------------------------------------------------ browser input
+    def _refuse(self, client: _Client, reason: str, cid, text: str) -> None:
+        self.counts[f"refused_{reason}"] += 1
+        if cid is not None:
+            client.put(None, {"t": "reply", "id": cid, "envelope": {
+                "ok": False, "error": {"type": "WebInputRefused", "message": text}}})
+
+    def _on_input(self, client: _Client, text: str) -> None:
+        try:
+            msg = orjson.loads(text)
+        except orjson.JSONDecodeError:
+            return self._refuse(client, "not_json", None, "")
+        if not isinstance(msg, dict) or msg.get("t") != "command":
+            return self._refuse(client, "unknown", None, "")
+        cid = msg.get("id")
+        if not isinstance(cid, int) or isinstance(cid, bool) or not 0 <= cid < 2**53:
+            return self._refuse(client, "bad_id", None, "")
+        if self.commander is None:
+            return self._refuse(client, "replay", cid, "a replay takes no commands")
+        verb = msg.get("verb")
+        if verb not in WEB_VERBS:
+            return self._refuse(client, "verb", cid, f"verb={str(verb)[:40]!r}: must be one of {WEB_VERBS}")
+        if client.in_flight >= MAX_IN_FLIGHT:
+            return self._refuse(client, "in_flight", cid,
+                                f"{MAX_IN_FLIGHT} commands of this browser are still unanswered")
+        payload = {"verb": verb, **{k: msg[k] for k in WEB_ARGS if k in msg}}
+        client.in_flight += 1
+        self.counts["commands"] += 1
+        asyncio.ensure_future(self._command(client, cid, payload))
+
+    async def _command(self, client: _Client, cid: int, payload: dict) -> None:
+        try:
+            envelope = await self.commander(payload)
+        finally:
+            client.in_flight -= 1
+        client.put(None, {"t": "reply", "id": cid, "verb": payload["verb"], "vessel": payload.get("vessel"),
+                          "envelope": envelope, "utc": utc_text(time.time())})
+        if not envelope.get("ok"):
+            self.counts["commands_failed"] += 1
+            error = envelope.get("error") or {}
+            target = f" to vessel {payload['vessel']}" if "vessel" in payload else ""
+            self.publish([self.feed.alert("warn", f"command {payload['verb']}{target} refused: "
+                                          f"{error.get('type', '?')}: {error.get('message', '')}", time.time(),
+                                          payload.get("vessel") if isinstance(payload.get("vessel"), int) else None)])

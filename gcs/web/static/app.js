@@ -1,0 +1,259 @@
+// Oceano web console: the fleet on a plain SVG map, a table, alerts and commands, over one WebSocket.
+// Every position is the fleet's local ENU frame (metres, x east, y north) as the GCS publishes it;
+// headings are shown as compass degrees (0 = north, clockwise) from the payloads' ENU yaw (radians).
+"use strict";
+
+const TRACK_POINTS = 400;
+const STALE_S = 5;
+const S = {
+  fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false,
+  vessels: new Map(), nextId: 1, replies: new Map(), alerts: [], sound: false,
+  view: { cx: 0, cy: 0, k: 1 }, fitted: false, drawing: null, frames: 0, dirty: true, ws: null,
+};
+const $ = (id) => document.getElementById(id);
+const svg = $("map");
+const esc = (s) => String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" }[c]));
+const num = (v) => (typeof v === "number" && isFinite(v) ? v : null);
+const fmt = (v, d) => (num(v) === null ? "-" : v.toFixed(d));
+const compass = (yaw) => { let d = (90 - (yaw * 180) / Math.PI) % 360; if (d < 0) d += 360; return d >= 359.95 ? 0 : d; };
+const utcNow = () => new Date().toISOString().slice(11, 19) + "Z";
+
+function vessel(id) {
+  let v = S.vessels.get(id);
+  if (!v) { v = { id, state: null, path: null, link: null, alive: null, track: [], recvMs: null }; S.vessels.set(id, v); }
+  return v;
+}
+
+// ------------------------------------------------------------------ messages
+function handle(m) {
+  switch (m.t) {
+    case "hello":
+      S.fleet = m.fleet; S.mode = m.mode; S.map = m.map; S.verbs = m.verbs || [];
+      $("fleet").textContent = "fleet " + m.fleet + (m.map ? " · " + m.map.name : "");
+      $("mode").textContent = m.mode;
+      break;
+    case "access":
+      S.canCommand = !!m.command;
+      break;
+    case "state": {
+      const v = vessel(m.v); const d = m.d; v.state = d; v.recvMs = Date.now();
+      const x = num(d.x_m), y = num(d.y_m), last = v.track[v.track.length - 1];
+      if (x !== null && y !== null && (!last || last[0] !== x || last[1] !== y)) {
+        v.track.push([x, y]); if (v.track.length > TRACK_POINTS) v.track.shift();
+      }
+      break;
+    }
+    case "path": vessel(m.v).path = m.d; break;
+    case "link": vessel(m.v).link = m.d; break;
+    case "alive": vessel(m.v).alive = m.alive; break;
+    case "alert": addAlert(m); break;
+    case "reply": showReply(m); break;
+  }
+  S.dirty = true;
+}
+
+function status(v) {
+  if (v.alive === false || (v.link && v.link.lost === true)) return "lost";
+  if (v.recvMs !== null && (Date.now() - v.recvMs) / 1000 > STALE_S) return "stale";
+  return v.alive ? "alive" : "-";
+}
+
+// ------------------------------------------------------------------ socket
+function connect() {
+  const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
+  S.ws = ws;
+  ws.onopen = () => { S.connected = true; S.dirty = true; };
+  ws.onmessage = (e) => { S.frames += 1; for (const m of JSON.parse(e.data)) handle(m); };
+  ws.onclose = () => { S.connected = false; S.dirty = true; setTimeout(connect, 1000); };
+}
+
+function send(cmd) {
+  const id = S.nextId++;
+  const msg = Object.assign({ t: "command", id }, cmd);
+  S.replies.set(id, { id, cmd, sentUtc: utcNow(), reply: null });
+  renderReplies();
+  if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify(msg));
+  else showReply({ id, envelope: { ok: false, error: { type: "NotConnected", message: "the page is not connected" } } });
+  return id;
+}
+
+function showReply(m) {
+  const r = S.replies.get(m.id) || { id: m.id, cmd: { verb: m.verb, vessel: m.vessel }, sentUtc: "" };
+  r.reply = m; S.replies.set(m.id, r); renderReplies();
+}
+
+function renderReplies() {
+  const items = [...S.replies.values()].sort((a, b) => b.id - a.id).slice(0, 40);
+  $("replies").innerHTML = items.map((r) => {
+    const c = r.cmd, head = `${esc(r.sentUtc)} ${esc(c.verb)}${c.vessel !== undefined ? " vessel " + esc(c.vessel) : ""}`;
+    if (!r.reply) return `<li data-id="${r.id}">${head}: sent, waiting for the GCS</li>`;
+    const e = r.reply.envelope || {};
+    const text = e.ok ? "ok " + JSON.stringify(e.result || {}).slice(0, 160)
+      : `refused: ${(e.error || {}).type}: ${(e.error || {}).message}`;
+    return `<li data-id="${r.id}" data-ok="${!!e.ok}">${head} → ${esc(text)}</li>`;
+  }).join("");
+}
+
+let audio = null;
+function addAlert(m) {
+  S.alerts.unshift(m); if (S.alerts.length > 100) S.alerts.pop();
+  $("alerts").innerHTML = S.alerts.map((a) => `<li class="${esc(a.level)}">${esc(a.utc)} ${esc(a.text)}</li>`).join("");
+  if (S.sound && m.level === "warn") {
+    try {
+      audio = audio || new AudioContext();
+      const o = audio.createOscillator(); o.frequency.value = 880; o.connect(audio.destination);
+      o.start(); o.stop(audio.currentTime + 0.2);
+    } catch (err) { /* no audio device: the list still shows it */ }
+  }
+}
+
+// ------------------------------------------------------------------ map
+function size() { const r = svg.getBoundingClientRect(); return [Math.max(r.width, 100), Math.max(r.height, 100)]; }
+function toScreen(x, y) { const [w, h] = size(), v = S.view; return [w / 2 + (x - v.cx) * v.k, h / 2 - (y - v.cy) * v.k]; }
+function toWorld(px, py) { const [w, h] = size(), v = S.view; return [v.cx + (px - w / 2) / v.k, v.cy - (py - h / 2) / v.k]; }
+const pts = (list) => list.map(([x, y]) => toScreen(x, y).map((c) => c.toFixed(1)).join(",")).join(" ");
+
+function fit() {
+  const p = [];
+  for (const v of S.vessels.values()) if (v.state && num(v.state.x_m) !== null) p.push([v.state.x_m, v.state.y_m]);
+  if (S.map) p.push(...S.map.waypoints);
+  if (!p.length) return false;
+  const xs = p.map((q) => q[0]), ys = p.map((q) => q[1]);
+  const [w, h] = size(), dx = Math.max(...xs) - Math.min(...xs), dy = Math.max(...ys) - Math.min(...ys);
+  S.view = { cx: (Math.max(...xs) + Math.min(...xs)) / 2, cy: (Math.max(...ys) + Math.min(...ys)) / 2,
+             k: Math.min(w / Math.max(dx * 1.25, 40), h / Math.max(dy * 1.25, 40)) };
+  return true;
+}
+
+function scaleBar(w, h) {
+  const target = 120 / S.view.k, p = Math.pow(10, Math.floor(Math.log10(target)));
+  const m = [1, 2, 5, 10].map((f) => f * p).filter((l) => l <= target).pop() || p;
+  const len = m * S.view.k, x0 = 12, y0 = h - 30;
+  return `<line class="scale" x1="${x0}" y1="${y0}" x2="${x0 + len}" y2="${y0}"/>` +
+    `<text class="scaletext" x="${x0}" y="${y0 - 4}">${m >= 1000 ? m / 1000 + " km" : m + " m"}</text>` +
+    `<text class="scaletext" x="${w - 24}" y="22">N ↑</text>`;
+}
+
+function drawMap() {
+  const [w, h] = size();
+  svg.setAttribute("viewBox", `0 0 ${w} ${h}`);
+  if (!S.fitted) S.fitted = fit();
+  const out = [];
+  if (S.map) {
+    for (const poly of S.map.water) {
+      const d = poly.map((ring) => "M" + pts(ring).replace(/ /g, " L") + " Z").join(" ");
+      out.push(`<path class="water" fill-rule="evenodd" d="${d}"/>`, `<path class="fence" d="${d}"/>`);
+    }
+    for (const [x, y] of S.map.waypoints) { const [sx, sy] = toScreen(x, y); out.push(`<circle class="wp" cx="${sx}" cy="${sy}" r="3"/>`); }
+  }
+  for (const v of S.vessels.values()) {
+    const p = v.path;
+    if (p && Array.isArray(p.x_m) && Array.isArray(p.y_m)) {
+      const list = p.x_m.map((x, i) => [x, p.y_m[i]]);
+      out.push(`<polyline class="path" points="${pts(list)}"/>`);
+      const mi = v.state && v.state.mission;
+      if (mi && mi.path_id === p.path_id && num(mi.current_index) !== null && num(mi.held_end) !== null) {
+        const held = list.slice(Math.max(0, mi.current_index), Math.max(0, mi.held_end) + 1);
+        if (held.length > 1) out.push(`<polyline class="held" points="${pts(held)}"/>`);
+      }
+    }
+    const t = v.track, chunks = 5, n = Math.ceil(t.length / chunks);
+    for (let c = 0; c < chunks && n > 1; c++) {
+      const seg = t.slice(c * n, (c + 1) * n + 1);
+      if (seg.length > 1) out.push(`<polyline class="track" style="opacity:${(0.12 + 0.8 * (c + 1) / chunks).toFixed(2)}" points="${pts(seg)}"/>`);
+    }
+  }
+  for (const v of S.vessels.values()) {
+    const s = v.state; if (!s || num(s.x_m) === null || num(s.y_m) === null) continue;
+    const [sx, sy] = toScreen(s.x_m, s.y_m), st = status(v);
+    const rx = Math.max(1, 2 * (num(s.sigma_x_m) ?? num(s.sigma_pos_m) ?? 0) * S.view.k);
+    const ry = Math.max(1, 2 * (num(s.sigma_y_m) ?? num(s.sigma_pos_m) ?? 0) * S.view.k);
+    const hdg = num(s.heading_rad) === null ? 0 : compass(s.heading_rad);
+    out.push(`<g class="vessel ${st}" data-vessel="${v.id}" data-x="${s.x_m}" data-y="${s.y_m}" data-t="${s.t_s}">` +
+      `<ellipse class="ellipse" cx="${sx.toFixed(1)}" cy="${sy.toFixed(1)}" rx="${rx.toFixed(1)}" ry="${ry.toFixed(1)}"/>` +
+      `<polygon class="icon" points="0,-11 7,8 0,4 -7,8" transform="translate(${sx.toFixed(1)},${sy.toFixed(1)}) rotate(${hdg.toFixed(1)})"/>` +
+      `<text class="label" x="${(sx + 10).toFixed(1)}" y="${(sy - 8).toFixed(1)}">${v.id}</text></g>`);
+  }
+  if (S.drawing && S.drawing.pts.length) {
+    out.push(`<polyline class="route" points="${pts(S.drawing.pts)}"/>`);
+    for (const [x, y] of S.drawing.pts) { const [a, b] = toScreen(x, y); out.push(`<circle class="wp" cx="${a}" cy="${b}" r="3"/>`); }
+  }
+  out.push(scaleBar(w, h));
+  svg.innerHTML = out.join("");
+}
+
+// ------------------------------------------------------------------ table
+function row(v) {
+  const s = v.state || {}, l = v.link || {}, mi = s.mission || {}, st = status(v);
+  const loss = num(l.loss) === null ? null : 100 * l.loss;
+  const age = v.recvMs === null ? null : (Date.now() - v.recvMs) / 1000;
+  const prog = num(mi.progress) === null ? "-" : `${mi.current_index}/${mi.total} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
+  const off = !S.canCommand || !S.connected;
+  const why = off ? ` disabled title="this server's Zenoh account does not reach the GCS's command queryable (not an operator)"` : "";
+  const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${v.id}"${off || !S.verbs.includes(verb) ? why || " disabled" : ""}>${label}</button>`;
+  return `<tr data-vessel="${v.id}" data-t="${s.t_s ?? ""}"><td>${v.id}</td><td class="c-status l ${st}">${st}</td>` +
+    `<td class="c-mode l">${esc(s.mode ?? "-")}${s.armed === false ? " (disarmed)" : ""}</td><td class="c-speed">${fmt(s.speed_mps, 2)}</td>` +
+    `<td class="c-hdg">${num(s.heading_rad) === null ? "-" : compass(s.heading_rad).toFixed(1)}</td>` +
+    `<td class="c-sigma">${fmt(s.sigma_pos_m, 2)}</td><td class="c-loss">${fmt(loss, 1)}</td><td class="c-age">${fmt(age, 1)}</td>` +
+    `<td class="c-progress">${prog}</td><td class="l">${btn("hold", "Hold")} ${btn("resume", "Resume")} ${btn("start", "Start")} ${btn("assign", "Route…")}</td></tr>`;
+}
+
+function drawTable() {
+  const ids = [...S.vessels.keys()].sort((a, b) => a - b);
+  $("rows").innerHTML = ids.map((id) => row(S.vessels.get(id))).join("");
+  $("conn").textContent = S.connected ? "connected" : "disconnected";
+  $("conn").className = "tag " + (S.connected ? "on" : "off");
+  $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand ? "commands: operator" : "commands: read-only";
+}
+
+// ------------------------------------------------------------------ input
+$("rows").addEventListener("click", (e) => {
+  const b = e.target.closest("button[data-verb]"); if (!b || b.disabled) return;
+  const vid = Number(b.dataset.vessel), verb = b.dataset.verb;
+  if (verb === "assign") { S.drawing = { vessel: vid, pts: [] }; $("drawvessel").textContent = vid; $("drawn").textContent = "0"; $("drawbar").hidden = false; }
+  else send({ verb, vessel: vid });
+});
+$("drawsend").addEventListener("click", () => {
+  const d = S.drawing; if (!d || !d.pts.length) return;
+  send({ verb: "assign", vessel: d.vessel, waypoints: d.pts.map(([x, y]) => [Math.round(x * 100) / 100, Math.round(y * 100) / 100]), start: true });
+  S.drawing = null; $("drawbar").hidden = true; S.dirty = true;
+});
+$("drawcancel").addEventListener("click", () => { S.drawing = null; $("drawbar").hidden = true; S.dirty = true; });
+$("fit").addEventListener("click", () => { S.fitted = fit(); S.dirty = true; });
+$("sound").addEventListener("change", (e) => { S.sound = e.target.checked; });
+let drag = null;
+svg.addEventListener("mousedown", (e) => { drag = { x: e.clientX, y: e.clientY, moved: false }; });
+svg.addEventListener("mousemove", (e) => {
+  const r = svg.getBoundingClientRect(), [x, y] = toWorld(e.clientX - r.left, e.clientY - r.top);
+  $("cursor").textContent = `x ${x.toFixed(1)} m, y ${y.toFixed(1)} m`;
+  if (drag && (Math.abs(e.clientX - drag.x) + Math.abs(e.clientY - drag.y) > 3 || drag.moved)) {
+    S.view.cx -= (e.clientX - drag.x) / S.view.k; S.view.cy += (e.clientY - drag.y) / S.view.k;
+    drag = { x: e.clientX, y: e.clientY, moved: true }; S.dirty = true;
+  }
+});
+svg.addEventListener("mouseup", (e) => {
+  if (drag && !drag.moved && S.drawing) {
+    const r = svg.getBoundingClientRect(); S.drawing.pts.push(toWorld(e.clientX - r.left, e.clientY - r.top));
+    $("drawn").textContent = S.drawing.pts.length; S.dirty = true;
+  }
+  drag = null;
+});
+svg.addEventListener("wheel", (e) => {
+  e.preventDefault();
+  const r = svg.getBoundingClientRect(), [x, y] = toWorld(e.clientX - r.left, e.clientY - r.top), f = e.deltaY < 0 ? 1.25 : 0.8;
+  S.view.k *= f; S.view.cx = x - (x - S.view.cx) / f; S.view.cy = y - (y - S.view.cy) / f; S.dirty = true;
+}, { passive: false });
+window.addEventListener("resize", () => { S.dirty = true; });
+
+let lastTick = 0;
+function frame(ts) {
+  if (S.dirty || ts - lastTick > 1000) {
+    S.dirty = false; lastTick = ts;
+    drawMap(); drawTable(); $("clock").textContent = utcNow();
+  }
+  requestAnimationFrame(frame);
+}
+// For people at a console and for tests: the model and the way commands go out.
+window.oceano = { state: S, send };
+connect();
+requestAnimationFrame(frame);
