@@ -1,0 +1,238 @@
+"""The web console in a real headless Chromium (Debian's), against a real GCS, SITL boats and Zenoh ACL.
+
+One fleet for the module: ``oceano gcs`` (embedded router, a users file: ``operator`` may command,
+``viewer`` only read), ``oceano sim`` with two boats on the Limfjord mission, and two ``oceano web``
+servers, one logged in as the operator and one as the reader. A test-side Zenoh session (the
+reader's account) records every state the GCS puts, so the page is checked against the bus.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import PY, REPO
+
+pytestmark = pytest.mark.e2e
+
+SPEED = 5.0
+WAIT_MS = 30_000
+
+
+@contextlib.contextmanager
+def _process(args: list[str], log: Path):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    with open(log, "w") as out:
+        proc = subprocess.Popen(args, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+
+
+def _until(pred, what: str, procs=(), timeout_s: float = 60.0):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        for p in procs:
+            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode} while waiting for {what}"
+        value = pred()
+        if value:
+            return value
+        time.sleep(0.1)  # polling a condition, not waiting for time to pass
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+class BusRecorder:
+    """Every state put on the bus, per vessel: ``{vessel: {t_s: payload}}`` and the latest."""
+
+    def __init__(self, session, fleet: str) -> None:
+        import json
+
+        self.lock = threading.Lock()
+        self.history: dict[int, dict[float, dict]] = {}
+        self.latest: dict[int, dict] = {}
+
+        def on_sample(sample) -> None:
+            p = json.loads(sample.payload.to_bytes())
+            with self.lock:
+                self.history.setdefault(p["vessel"], {})[p["t_s"]] = p
+                self.latest[p["vessel"]] = p
+
+        self.sub = session.declare_subscriber(f"oceano/{fleet}/vessel/*/state", on_sample)
+
+    def state(self, vid: int, t_s: float) -> dict | None:
+        with self.lock:
+            return self.history.get(vid, {}).get(t_s)
+
+    def mode(self, vid: int) -> str | None:
+        with self.lock:
+            return (self.latest.get(vid) or {}).get("mode")
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory):
+    import zenoh
+
+    from gcs.bus import BusConfig
+    from planner import bundled_mission_path
+
+    tmp = tmp_path_factory.mktemp("web")
+    (tmp / "users.txt").write_text("operator:op-secret\nviewer:view-secret\n")
+    (tmp / "op.pw").write_text("op-secret\n")
+    (tmp / "viewer.pw").write_text("view-secret\n")
+    mission = bundled_mission_path()
+    udp, zport = free_udp_port(), free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{zport}"
+    with contextlib.ExitStack() as stack:
+        gcs = stack.enter_context(_process(
+            PY + ["gcs", "--link", f"udpin:127.0.0.1:{udp}", "--zenoh-listen", endpoint, "--fleet", "web",
+                  "--zenoh-users", str(tmp / "users.txt"), "--zenoh-operator", "operator",
+                  "--time-scale", str(SPEED), "--mission", f"1:{mission}", "--mission", f"2:{mission}", "-v"],
+            tmp / "gcs.log"))
+        sim = stack.enter_context(_process(
+            PY + ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{udp}", "--speed", str(SPEED),
+                  "--duration", "900"], tmp / "sim.log"))
+        servers = {}
+        for account in ("operator", "viewer"):
+            log = tmp / f"web-{account}.log"
+            proc = stack.enter_context(_process(
+                PY + ["web", "--connect", endpoint, "--fleet", "web", "--user", account,
+                      "--password-file", str(tmp / ("op.pw" if account == "operator" else "viewer.pw")),
+                      "--listen", "127.0.0.1:0", "--mission", "limfjord", "--command-timeout", "3"], log))
+            servers[account] = (proc, log)
+        urls = {}
+        for account, (proc, log) in servers.items():
+            found = _until(lambda log=log: re.search(r"at (http://\S+)", log.read_text()),
+                           f"oceano web ({account}) to listen", [gcs, sim, proc])
+            urls[account] = found.group(1)
+        cfg = BusConfig.client((endpoint,), fleet="web", credentials=("viewer", "view-secret"))
+        session = stack.enter_context(zenoh.open(cfg.to_zenoh()))
+        bus = BusRecorder(session, "web")
+        _until(lambda: len(bus.latest) == 2, "both boats' states on the bus", [gcs, sim])
+        chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+        assert chromium, "Debian's chromium is needed (apt-get install -y chromium; .ci/run installs it)"
+        from playwright.sync_api import sync_playwright
+
+        pw = stack.enter_context(sync_playwright())
+        browser = pw.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        stack.callback(browser.close)
+        yield {"urls": urls, "bus": bus, "browser": browser, "procs": [gcs, sim] + [p for p, _ in servers.values()],
+               "tmp": tmp}
+
+
+def _page(fleet, account: str):
+    page = fleet["browser"].new_page(viewport={"width": 1400, "height": 760})
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.goto(fleet["urls"][account])
+    page.wait_for_function("document.querySelectorAll('g.vessel').length == 2", timeout=WAIT_MS)
+    return page, errors
+
+
+def _vessels(page) -> dict[int, tuple[float, float, float]]:
+    rows = page.eval_on_selector_all(
+        "g.vessel", "els => els.map(e => [e.dataset.vessel, e.dataset.x, e.dataset.y, e.dataset.t])")
+    return {int(v): (float(x), float(y), float(t)) for v, x, y, t in rows}
+
+
+def test_the_page_shows_every_vessel_where_the_bus_has_it_and_they_move(fleet, capsys) -> None:
+    page, errors = _page(fleet, "operator")
+    bus = fleet["bus"]
+    first = _vessels(page)
+    assert set(first) == {1, 2}
+    for vid, (x, y, t) in first.items():
+        on_bus = bus.state(vid, t)
+        assert on_bus is not None, f"vessel {vid}: the page shows t_s={t}, which the bus never carried"
+        assert (x, y) == (on_bus["x_m"], on_bus["y_m"])
+    # The page follows the bus: once the bus has a newer state, the page shows it or a later one.
+    with bus.lock:
+        t_bus = {vid: bus.latest[vid]["t_s"] for vid in (1, 2)}
+    page.wait_for_function(
+        "t => [...document.querySelectorAll('g.vessel')].every(e => Number(e.dataset.t) >= t[e.dataset.vessel])",
+        arg={str(k): v for k, v in t_bus.items()}, timeout=WAIT_MS)
+    later = _vessels(page)
+    for vid in (1, 2):
+        assert later[vid][2] > first[vid][2]
+        assert (later[vid][0], later[vid][1]) != (first[vid][0], first[vid][1])  # they moved
+        on_bus = bus.state(vid, later[vid][2])
+        assert on_bus is not None and (later[vid][0], later[vid][1]) == (on_bus["x_m"], on_bus["y_m"])
+    # The base map, each planned path, and the held window are drawn.
+    assert page.locator("path.water").count() >= 1 and page.locator("path.fence").count() >= 1
+    assert page.locator("polyline.path").count() == 2
+    assert page.locator("polyline.held").count() >= 1
+    shot = fleet["tmp"] / "web-console.png"
+    page.screenshot(path=str(shot))
+    with capsys.disabled():
+        print(f"\nweb console screenshot: {shot}")
+    assert shot.stat().st_size > 10_000
+    assert errors == []
+    page.close()
+
+
+def test_the_table_updates(fleet) -> None:
+    page, _ = _page(fleet, "operator")
+    row = page.locator("tr[data-vessel='1']")
+    t0, progress0 = float(row.get_attribute("data-t")), row.locator(".c-progress").inner_text()
+    assert re.fullmatch(r"\d+/\d+ +\d+%", progress0), progress0
+    assert float(row.locator(".c-speed").inner_text()) > 0
+    assert row.locator(".c-mode").inner_text().startswith("AUTO")
+    page.wait_for_function(
+        "([t, p]) => { const r = document.querySelector(\"tr[data-vessel='1']\");"
+        " return Number(r.dataset.t) > t && r.querySelector('.c-progress').textContent != p; }",
+        arg=[t0, progress0], timeout=WAIT_MS)
+    assert float(row.get_attribute("data-t")) > t0
+    page.close()
+
+
+def test_a_late_browser_gets_the_whole_fleet_at_once(fleet) -> None:
+    # Paths are put once per plan: a page opened now can only draw them from the server's snapshot.
+    page, _ = _page(fleet, "viewer")
+    page.wait_for_function("document.querySelectorAll('polyline.path').length == 2", timeout=5_000)
+    assert page.locator("tr[data-vessel]").count() == 2
+    page.close()
+
+
+def test_a_reader_account_cannot_command(fleet) -> None:
+    page, _ = _page(fleet, "viewer")
+    buttons = page.locator("button[data-verb]")
+    assert buttons.count() == 8
+    assert all(buttons.nth(i).is_disabled() for i in range(buttons.count()))
+    assert page.inner_text("#access") == "commands: read-only"
+    # Past the greyed buttons, straight down the socket: Zenoh's ACL drops the query.
+    cid = page.evaluate("window.oceano.send({verb: 'hold', vessel: 2})")
+    page.wait_for_selector(f"#replies li[data-id='{cid}'][data-ok='false']", timeout=WAIT_MS)
+    assert "CommandTimeout" in page.inner_text(f"#replies li[data-id='{cid}']")
+    assert fleet["bus"].mode(2) == "AUTO"
+    page.close()
+
+
+def test_an_operators_hold_reaches_the_boat(fleet) -> None:
+    page, _ = _page(fleet, "operator")
+    assert page.inner_text("#access") == "commands: operator"
+    hold = page.locator("button[data-verb='hold'][data-vessel='1']")
+    assert hold.is_enabled()
+    hold.click()
+    page.wait_for_selector("#replies li[data-ok='true']", timeout=WAIT_MS)
+    bus = fleet["bus"]
+    _until(lambda: bus.mode(1) == "HOLD", "vessel 1 in HOLD on the bus", fleet["procs"])
+    page.wait_for_function("document.querySelector(\"tr[data-vessel='1'] .c-mode\").textContent.startsWith('HOLD')",
+                           timeout=WAIT_MS)
+    assert bus.mode(2) == "AUTO"
+    page.close()

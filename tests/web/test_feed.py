@@ -1,0 +1,69 @@
+"""The web console's model: bus events in, browser messages, alerts and a snapshot out (sans-IO)."""
+
+from __future__ import annotations
+
+import json
+
+from shapely.geometry import Polygon
+
+from gcs.bus.client import Presence, PresenceSynced, Received
+from gcs.web.feed import WebFeed
+
+FENCE = Polygon([(-100, -100), (100, -100), (100, 100), (-100, 100)])
+
+
+def _state(vid: int, t: float, x: float, y: float = 0.0) -> Received:
+    payload = {"schema": "oceano.state/1", "vessel": vid, "t_s": t, "x_m": x, "y_m": y, "mode": "AUTO"}
+    return Received("sub", f"oceano/f/vessel/{vid}/state", json.dumps(payload).encode(), int(t * 1e9))
+
+
+def test_a_state_becomes_a_keyed_message_with_the_bus_payload() -> None:
+    feed = WebFeed("f", fence=FENCE)
+    out, ask = feed.handle(_state(3, 1.0, 5.0), now_s=100.0)
+    assert ask == []
+    assert out == [(("state", 3), {"t": "state", "v": 3, "d": {"schema": "oceano.state/1", "vessel": 3,
+                                                                "t_s": 1.0, "x_m": 5.0, "y_m": 0.0, "mode": "AUTO"}})]
+
+
+def test_foreign_stale_and_unknown_payloads_send_nothing() -> None:
+    feed = WebFeed("f")
+    feed.handle(_state(1, 2.0, 0.0), 0.0)
+    older = feed.handle(_state(1, 1.0, 9.0), 0.0)[0]
+    foreign = feed.handle(Received("sub", "oceano/other/vessel/1/state", b"{}", None), 0.0)[0]
+    bad = feed.handle(Received("sub", "oceano/f/vessel/1/state", b"not json", None), 0.0)[0]
+    wrong = feed.handle(Received("sub", "oceano/f/vessel/1/state", b'{"schema": "oceano.state/9"}', None), 0.0)[0]
+    assert older == foreign == bad == wrong == []
+    assert feed.view.vessels[1].state["x_m"] == 0.0
+    assert feed.view.ignored["stale"] == 1 and feed.view.ignored["bad_json"] == 1
+
+
+def test_leaving_the_geofence_alerts_once_and_coming_back_says_so() -> None:
+    feed = WebFeed("f", fence=FENCE)
+    assert [m for k, m in feed.handle(_state(1, 1.0, 50.0), 0.0)[0] if k is None] == []
+    out = [m for k, m in feed.handle(_state(1, 2.0, 150.0), 0.0)[0] if k is None]
+    assert len(out) == 1 and out[0]["level"] == "warn" and "outside the geofence" in out[0]["text"]
+    assert [m for k, m in feed.handle(_state(1, 3.0, 160.0), 0.0)[0] if k is None] == []
+    back = [m for k, m in feed.handle(_state(1, 4.0, 10.0), 0.0)[0] if k is None]
+    assert back[0]["level"] == "info" and back[0]["v"] == 1
+
+
+def test_a_withdrawn_token_is_a_lost_vessel_alert_and_in_the_snapshot() -> None:
+    feed = WebFeed("f")
+    feed.handle(_state(2, 1.0, 0.0), 0.0)
+    feed.handle(Presence("oceano/f/vessel/2/alive", True), 0.0)
+    feed.handle(PresenceSynced(), 0.0)
+    out, _ = feed.handle(Presence("oceano/f/vessel/2/alive", False), 1_800_000_000.0)
+    kinds = [m["t"] for _, m in out]
+    assert kinds == ["alive", "alert"]
+    assert out[1][1]["text"].startswith("vessel 2 lost") and out[1][1]["utc"] == "2027-01-15T08:00:00Z"
+    snap = feed.snapshot()
+    assert [m["t"] for m in snap] == ["access", "alert", "alive", "state"]
+    assert snap[2]["alive"] is False
+
+
+def test_a_lost_link_alerts_once_whatever_says_it_first() -> None:
+    feed = WebFeed("f")
+    link = Received("sub", "oceano/f/vessel/4/link",
+                    json.dumps({"schema": "oceano.link/1", "vessel": 4, "lost": True}).encode(), 1)
+    assert sum(m["t"] == "alert" for _, m in feed.handle(link, 0.0)[0]) == 1
+    assert sum(m["t"] == "alert" for _, m in feed.handle(Presence("oceano/f/vessel/4/alive", False), 0.0)[0]) == 0
