@@ -35,6 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--consoles", type=int, default=1, help="recording consoles (JSON lines in DIR)")
     parser.add_argument("--no-table", action="store_true", help="no live console table on this terminal")
     parser.add_argument("--zenoh-port", type=int, default=7447, help="embedded router port (default 7447)")
+    parser.add_argument("--web-port", type=int, default=8080,
+                        help="the web console on 127.0.0.1 (default 8080, a free one if taken; 0: none)")
 
 
 class _Lines:
@@ -158,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(boats=args.boats, loss=args.loss, speed=args.speed, duration_s=args.duration,
                      out=Path(args.out), summary_out=Path(args.summary_out) if args.summary_out else None,
                      seed=args.seed, standard_boats=args.standard_boats, consoles=args.consoles,
-                     table_console=not args.no_table and tty, zenoh_port=args.zenoh_port)
+                     table_console=not args.no_table and tty, zenoh_port=args.zenoh_port,
+                     web_port=args.web_port or None)
     stop = threading.Event()
 
     def on_sigint(signum, frame) -> None:

@@ -287,6 +287,15 @@ def _stop_fleet(procs: Processes) -> None:
     procs.stop_all()
 
 
+def _tcp_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
 def _check_port_free(port: int) -> None:
     """Refuse, before anything starts, a Zenoh port another router (Zenoh's default is 7447) holds."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
@@ -320,6 +329,11 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
     time.sleep(0.5)  # the router and the relay bind before the boats talk
     for k in range(cfg.consoles):
         procs.start(f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"])
+    if cfg.web_port is not None:  # the map console in a browser; another port if that one is taken
+        web = f"127.0.0.1:{cfg.web_port if _tcp_free(cfg.web_port) else free_tcp_port()}"
+        procs.start("web", PY + ["web", "--connect", zenoh_ep, "--fleet", "demo", "--listen", web,
+                                 "--mission", str(bundled_mission_path())])
+        log(f"web console: http://{web}/ (open it in a browser)")
     table = None
     if cfg.table_console:
         # Its table comes through a pipe, so that the caller draws it beside the progress.
