@@ -107,7 +107,16 @@ async def phase(port: int, session, clients: int, seconds: float, slow: bool, pi
     tasks = [asyncio.ensure_future(web_client(f"http://127.0.0.1:{port}/ws", gate, counts, i, stop))
              for i in range(clients)]
     stalled = stalled_socket(port) if slow else None
-    await asyncio.sleep(2.0)  # connected, snapshot taken, the stalled socket's buffers full
+    await asyncio.sleep(2.0)  # connected, snapshots taken
+    # The stalled socket first fills its kernel buffers (up to tcp_wmem's 4 MiB, some 30 s of
+    # this fleet); only then does the server's sender wait and its outbox coalesce.
+    waited = 0.0
+    while slow and waited < 60.0:
+        async with aiohttp.ClientSession() as http:
+            if (await (await http.get(f"http://127.0.0.1:{port}/stats")).json()).get("stalled"):
+                break
+        await asyncio.sleep(1.0)
+        waited += 1.0
     gate.clear()
     counts[:] = [0] * clients
     recording.set()
@@ -127,7 +136,7 @@ async def phase(port: int, session, clients: int, seconds: float, slow: bool, pi
     return {"web_p50_ms": float(np.percentile(web, 50)), "web_p99_ms": float(np.percentile(web, 99)),
             "peer_p50_ms": float(np.percentile(peer, 50)), "peer_p99_ms": float(np.percentile(peer, 99)),
             "per_client_vs_peer": min(counts) / max(1, len(peer)), "cpu_core": cpu,
-            "pending": stats.get("pending", 0), "clients_on_server": stats.get("clients", 0)}
+            "pending": stats.get("max_pending", 0), "stalled": stats.get("stalled", 0), "waited_s": waited}
 
 
 def run(args) -> None:
@@ -140,7 +149,7 @@ def run(args) -> None:
     print(f"{args.vessels} vessels x {args.rate_hz:g} Hz = {args.vessels * args.rate_hz:.0f} states/s; "
           f"{args.clients} web clients; {args.seconds:g} s a phase; peer: a Zenoh subscriber on the router")
     print(f"{'max-rate':>8} {'phase':>5} {'web p50':>8} {'web p99':>8} {'peer p99':>8} {'added p99':>9} "
-          f"{'ratio':>6} {'recv/peer':>9} {'cpu':>5} {'pending':>7}")
+          f"{'ratio':>6} {'recv/peer':>9} {'cpu':>5} {'max pending':>11} {'stalled':>7}")
     try:
         for rate in args.max_rate:
             port = free_tcp_port()
@@ -155,7 +164,7 @@ def run(args) -> None:
                     print(f"{rate:>8g} {'slow' if slow else 'fast':>5} {r['web_p50_ms']:>6.1f}ms {r['web_p99_ms']:>6.1f}ms "
                           f"{r['peer_p99_ms']:>6.1f}ms {r['web_p99_ms'] - r['peer_p99_ms']:>7.1f}ms "
                           f"{r['web_p99_ms'] / max(r['peer_p99_ms'], 1e-3):>6.1f} {r['per_client_vs_peer']:>9.2f} "
-                          f"{100 * r['cpu_core']:>4.0f}% {r['pending']:>7d}", flush=True)
+                          f"{100 * r['cpu_core']:>4.0f}% {r['pending']:>11d} {r['stalled']:>7d}", flush=True)
             finally:
                 proc.terminate()
                 proc.wait(timeout=15)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from collections.abc import Hashable, Iterable
+from collections.abc import Hashable
 from typing import Any
 
 import shapely
@@ -155,8 +155,3 @@ class WebFeed:
 
 def _finite(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def messages_only(items: Iterable[Message]) -> list[dict]:
-    """The messages of ``(key, message)`` pairs."""
-    return [msg for _, msg in items]

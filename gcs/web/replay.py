@@ -1,7 +1,7 @@
 """Replay for the web console: a GCS's recorded ``states.jsonl`` played back at a chosen speed.
 
-The GCS's ``states_out`` file holds one JSON object a line, the ``oceano.state/1`` payloads it
-published (and raw GNSS and sample records, skipped here). :func:`read_states` reads and checks
+The GCS's ``states_out`` file holds one JSON object a line, the ``oceano.state/1`` and
+``oceano.path/1`` payloads it published (and raw GNSS and sample records, skipped here). :func:`read_states` reads and checks
 them; :func:`play` hands them to a :class:`gcs.web.feed.WebFeed` as if they came from the bus,
 paced by their ``t_s`` (simulated or GCS seconds) divided by ``speed``.
 """
@@ -16,7 +16,8 @@ from pathlib import Path
 
 from gcs.bus.client import Received
 from gcs.bus.keys import vessel_key
-from gcs.bus.payloads import SCHEMA_STATE
+from gcs.bus.errors import BusKeyError
+from gcs.bus.payloads import SCHEMAS
 from gcs.errors import GcsError
 
 from .feed import Message, WebFeed
@@ -27,8 +28,14 @@ class ReplayFileError(GcsError, ValueError):
 
 
 def read_states(path: str | Path, fleet: str, max_lines: int = 5_000_000) -> list[tuple[float, Received]]:
-    """``(t_s, event)`` of every state record of ``path``, in file order; other schemas are skipped."""
-    out: list[tuple[float, Received]] = []
+    """``(t_s, event)`` of every state, path or link record of ``path``, in file order.
+
+    Other records (raw GNSS, samples) are skipped; a record without ``t_s`` (a path) takes the
+    time of the record before it (or of the first state, before any). Raises :class:`ReplayFileError` naming the file and line.
+    """
+    kinds = {schema: kind for kind, schema in SCHEMAS.items()}
+    out: list[tuple[float | None, Received]] = []
+    t_last: float | None = None
     try:
         with open(path, encoding="utf-8") as f:
             for n, line in enumerate(f, 1):
@@ -38,15 +45,26 @@ def read_states(path: str | Path, fleet: str, max_lines: int = 5_000_000) -> lis
                     record = json.loads(line)
                 except ValueError as exc:
                     raise ReplayFileError(f"{path}:{n}: not JSON ({exc})") from None
-                if not isinstance(record, dict) or record.get("schema") != SCHEMA_STATE:
+                kind = kinds.get(record.get("schema")) if isinstance(record, dict) else None
+                if kind is None:
                     continue
-                t, vid = record.get("t_s"), record.get("vessel", record.get("sysid"))
-                if not isinstance(t, (int, float)) or not isinstance(vid, int):
-                    raise ReplayFileError(f"{path}:{n}: a state needs numeric t_s and an integer vessel")
-                out.append((float(t), Received("replay", vessel_key(fleet, vid, "state"), line.encode(), n)))
+                t, vid = record.get("t_s", t_last), record.get("vessel", record.get("sysid"))
+                timed = t is not None or kind != "state"
+                if not (timed and isinstance(vid, int) and not isinstance(vid, bool)) or isinstance(t, bool) \
+                        or not isinstance(t, (int, float, type(None))):
+                    raise ReplayFileError(f"{path}:{n}: a {kind} record needs an integer vessel "
+                                          "(and a state, a numeric t_s)")
+                t_last = None if t is None else float(t)
+                try:
+                    key = vessel_key(fleet, vid, kind)
+                except BusKeyError as exc:
+                    raise ReplayFileError(f"{path}:{n}: {exc}") from None
+                out.append((t_last, Received("replay", key, line.encode(), n)))
     except OSError as exc:
         raise ReplayFileError(f"{path}: {exc.strerror or exc}") from exc
-    return out
+    # Records before the first state (the first paths) play at its time.
+    first = next((t for t, _ in out if t is not None), 0.0)
+    return [(first if t is None else t, event) for t, event in out]
 
 
 async def play(records: list[tuple[float, Received]], speed: float, feed: WebFeed,

@@ -6,8 +6,10 @@ WebSocket and ``GET /stats`` the server's counters. A browser first gets a ``hel
 base map, verbs) and the snapshot of the fleet (:meth:`gcs.web.feed.WebFeed.snapshot`), then
 frames, each a JSON array of messages, at most ``max_rate_hz`` a second. Every message for a
 browser goes through its own :class:`gcs.web.outbox.Outbox` and its own sender task: a slow
-browser's socket only holds up its sender, its outbox keeps the latest value per key, and the
-fleet's updates (:meth:`WebServer.publish`) never wait on a socket.
+browser's socket only holds up its sender (its kernel buffer is kept small,
+:data:`SEND_BUFFER_BYTES`, so that happens at once), its outbox keeps the latest value per key,
+and the fleet's updates (:meth:`WebServer.publish`) never wait on a socket. A browser that
+answers no ping for 30 s (aiohttp's heartbeat) is closed; it reconnects and gets a snapshot.
 
 What a browser sends is input: one JSON object per frame, at most :data:`MAX_INPUT_BYTES`;
 ``{"t": "command", "id": n, "verb": ..., "vessel": ...}`` for a verb of :data:`WEB_VERBS`,
@@ -21,6 +23,7 @@ A WebSocket opened from a page of another origin (a cross-site script) is refuse
 from __future__ import annotations
 
 import asyncio
+import socket
 import time
 from collections import Counter
 from collections.abc import Awaitable, Callable, Iterable
@@ -40,6 +43,11 @@ WEB_VERBS = ("hold", "resume", "start", "assign", "status")
 WEB_ARGS = ("vessel", "waypoints", "start", "closed")
 MAX_INPUT_BYTES = 64 * 1024
 MAX_IN_FLIGHT = 4
+#: The kernel's send buffer of a browser's socket (bytes). Left to autotuning it grows to
+#: megabytes (tcp_wmem), which a slow browser would drain for minutes before it saw a newer
+#: state; kept small, the socket pushes back within a frame or two and the outbox coalesces,
+#: so a slow browser sees the latest values, only fewer of them.
+SEND_BUFFER_BYTES = 64 * 1024
 _STATIC = ("index.html", "app.js", "app.css")
 _TYPES = {"html": "text/html", "js": "text/javascript", "css": "text/css"}
 
@@ -49,7 +57,7 @@ Commander = Callable[[dict], Awaitable[dict]]
 class _Client:
     """One browser: its socket, outbox, wake-up and counters."""
 
-    __slots__ = ("ws", "outbox", "wake", "in_flight", "frames", "messages", "task")
+    __slots__ = ("ws", "outbox", "wake", "in_flight", "frames", "messages", "task", "sending_since")
 
     def __init__(self, ws: web.WebSocketResponse, outbox: Outbox) -> None:
         self.ws = ws
@@ -59,6 +67,8 @@ class _Client:
         self.frames = 0
         self.messages = 0
         self.task: asyncio.Task | None = None
+        #: Loop time the frame on its way was handed to the socket; None between frames.
+        self.sending_since: float | None = None
 
     def put(self, key, message: dict) -> None:
         self.outbox.put(key, message)
@@ -153,8 +163,12 @@ class WebServer:
     def stats(self) -> dict:
         """Counters: browsers, frames, coalesced and dropped messages, refused input, commands."""
         clients = list(self.clients)
+        now = asyncio.get_running_loop().time()
         return {**dict(self.counts), "clients": len(clients),
                 "pending": sum(len(c.outbox) for c in clients),
+                "max_pending": max((len(c.outbox) for c in clients), default=0),
+                #: Browsers whose socket has not taken a frame for over a second.
+                "stalled": sum(c.sending_since is not None and now - c.sending_since > 1.0 for c in clients),
                 "coalesced_now": sum(c.outbox.coalesced for c in clients),
                 "vessels": len(self.feed.view.vessels), "can_command": self.feed.can_command}
 
@@ -165,6 +179,9 @@ class WebServer:
             raise web.HTTPForbidden(text=f"WebSocket from origin {origin!r} refused: not this server's page")
         ws = web.WebSocketResponse(max_msg_size=MAX_INPUT_BYTES, heartbeat=20.0)
         await ws.prepare(request)
+        sock = request.transport.get_extra_info("socket") if request.transport is not None else None
+        if sock is not None:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
         client = _Client(ws, Outbox())
         hello = {"t": "hello", "fleet": self.feed.fleet, "mode": self.mode, "server_utc": utc_text(time.time()),
                  "map": None if self.basemap is None else self.basemap.to_json(),
@@ -209,8 +226,9 @@ class WebServer:
                     batch = client.outbox.take()
                 if not batch:
                     continue
-                last = loop.time()
+                last = client.sending_since = loop.time()
                 await client.ws.send_str(orjson.dumps(batch).decode())
+                client.sending_since = None
                 client.frames += 1
                 client.messages += len(batch)
                 self.counts["frames"] += 1

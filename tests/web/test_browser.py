@@ -9,11 +9,11 @@ reader's account) records every state the GCS puts, so the page is checked again
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import re
 import shutil
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -104,7 +104,8 @@ def fleet(tmp_path_factory):
         gcs = stack.enter_context(_process(
             PY + ["gcs", "--link", f"udpin:127.0.0.1:{udp}", "--zenoh-listen", endpoint, "--fleet", "web",
                   "--zenoh-users", str(tmp / "users.txt"), "--zenoh-operator", "operator",
-                  "--time-scale", str(SPEED), "--mission", f"1:{mission}", "--mission", f"2:{mission}", "-v"],
+                  "--time-scale", str(SPEED), "--mission", f"1:{mission}", "--mission", f"2:{mission}",
+                  "--states-out", str(tmp / "states.jsonl"), "-v"],
             tmp / "gcs.log"))
         sim = stack.enter_context(_process(
             PY + ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{udp}", "--speed", str(SPEED),
@@ -161,12 +162,13 @@ def test_the_page_shows_every_vessel_where_the_bus_has_it_and_they_move(fleet, c
         on_bus = bus.state(vid, t)
         assert on_bus is not None, f"vessel {vid}: the page shows t_s={t}, which the bus never carried"
         assert (x, y) == (on_bus["x_m"], on_bus["y_m"])
-    # The page follows the bus: once the bus has a newer state, the page shows it or a later one.
+    # The page follows the bus: it shows what the bus had when asked, or a later state, and moves on.
     with bus.lock:
-        t_bus = {vid: bus.latest[vid]["t_s"] for vid in (1, 2)}
+        t_bus = {str(vid): bus.latest[vid]["t_s"] for vid in (1, 2)}
     page.wait_for_function(
-        "t => [...document.querySelectorAll('g.vessel')].every(e => Number(e.dataset.t) >= t[e.dataset.vessel])",
-        arg={str(k): v for k, v in t_bus.items()}, timeout=WAIT_MS)
+        "([bus, first]) => [...document.querySelectorAll('g.vessel')].every(e =>"
+        " Number(e.dataset.t) >= bus[e.dataset.vessel] && Number(e.dataset.t) > first[e.dataset.vessel])",
+        arg=[t_bus, {str(vid): t for vid, (_, _, t) in first.items()}], timeout=WAIT_MS)
     later = _vessels(page)
     for vid in (1, 2):
         assert later[vid][2] > first[vid][2]
@@ -236,3 +238,24 @@ def test_an_operators_hold_reaches_the_boat(fleet) -> None:
                            timeout=WAIT_MS)
     assert bus.mode(2) == "AUTO"
     page.close()
+
+
+def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
+    states = fleet["tmp"] / "states.jsonl"
+    recorded = states.read_text().splitlines()
+    replay = fleet["tmp"] / "replay.jsonl"
+    replay.write_text("\n".join(recorded) + "\n")  # what the GCS wrote so far, frozen
+    log = fleet["tmp"] / "web-replay.log"
+    with _process(PY + ["web", "--replay", str(replay), "--replay-speed", "200", "--fleet", "web",
+                        "--listen", "127.0.0.1:0", "--mission", "limfjord"], log) as proc:
+        url = _until(lambda: re.search(r"at (http://\S+)", log.read_text()), "oceano web --replay", [proc]).group(1)
+        page = fleet["browser"].new_page(viewport={"width": 1200, "height": 700})
+        page.goto(url)
+        last_t = max(json.loads(line).get("t_s", 0) for line in recorded if '"oceano.state/1"' in line)
+        # Played to its end: the last recorded time is on the page, with both vessels and their paths.
+        page.wait_for_function("t => [...document.querySelectorAll('g.vessel')].some(e => Number(e.dataset.t) >= t)",
+                               arg=last_t, timeout=WAIT_MS)
+        assert page.locator("g.vessel").count() == 2 and page.locator("polyline.path").count() == 2
+        assert page.inner_text("#mode") == "replay" and page.inner_text("#access") == "replay: no commands"
+        assert page.locator("button[data-verb]:enabled").count() == 0
+        page.close()
