@@ -25,12 +25,15 @@ def leg_mission(*points_m: tuple[float, float], name: str | None = None) -> str:
 
 
 @contextlib.contextmanager
-def sim_process(*args: str) -> Iterator[subprocess.Popen]:
-    """``python -m gcs.cli sim ARGS``; terminated (then killed) on exit, whatever happened."""
+def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.Popen]:
+    """``python -m gcs.cli ARGS``, output to ``log`` (or text pipes); terminated (then killed) on exit."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "sim", *args], cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out = open(log, "w") if log is not None else subprocess.PIPE
+    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", *args], cwd=REPO, env=env, stdout=out,
+                            stderr=subprocess.STDOUT if log is not None else subprocess.PIPE, text=True)
+    if log is not None:
+        out.close()
     try:
         yield proc
     finally:
@@ -44,6 +47,11 @@ def sim_process(*args: str) -> Iterator[subprocess.Popen]:
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
+
+
+def sim_process(*args: str) -> contextlib.AbstractContextManager[subprocess.Popen]:
+    """``python -m gcs.cli sim ARGS`` with its output on pipes; stopped on exit, whatever happened."""
+    return oceano_process("sim", *args)
 
 
 @contextlib.contextmanager

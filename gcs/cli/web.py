@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         stats = asyncio.run(main())
-    except (BusError, OceanoError, OSError) as exc:
+    except (BusError, GcsError, OSError) as exc:
         print(f"oceano web: {exc}", file=sys.stderr)
         return 1
     print(f"oceano web: stopped; {stats.get('connections', 0)} browser connection(s), "

@@ -94,8 +94,12 @@ class ZenohFleet:
     def _pump(self) -> None:
         watch = self.watch
         while not self._stop.is_set():
-            event = watch.next_event(0.2)
+            event = watch.next_event(0.5)
             if event is None:
+                try:
+                    self.loop.call_soon_threadsafe(self._tick, time.time())
+                except RuntimeError:
+                    return
                 continue
             batch = [event]
             while len(batch) < BATCH and (event := watch.next_event(None)) is not None:
@@ -104,6 +108,9 @@ class ZenohFleet:
                 self.loop.call_soon_threadsafe(self._apply, batch, time.time())
             except RuntimeError:  # the loop closed: the server is stopping
                 return
+
+    def _tick(self, now_s: float) -> None:
+        self.server.publish(self.feed.tick(now_s))
 
     def _apply(self, batch: list, now_s: float) -> None:
         out = []

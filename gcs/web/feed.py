@@ -52,10 +52,14 @@ class WebFeed:
         The water polygon in the fleet's local ENU frame (m): a vessel outside raises an alert.
     stale_after_s : float
         As :class:`gcs.console.FleetView`.
+    lost_alert_after_s : float
+        A vessel must stay lost this long (wall s) before the alert: a GCS that declares a
+        vessel lost and found again within a second (a few frames lost on the radio) would
+        otherwise flood the operator with alerts. The table shows ``lost`` at once.
     """
 
     def __init__(self, fleet: str, fence=None, stale_after_s: float = 5.0,
-                 matching: dict[str, bool] | None = None) -> None:
+                 matching: dict[str, bool] | None = None, lost_alert_after_s: float = 2.0) -> None:
         self.view = FleetView(fleet, stale_after_s=stale_after_s)
         self.console = ConsoleFeed(self.view, json_lines=False, matching=matching or {})
         self.fence = fence
@@ -65,6 +69,9 @@ class WebFeed:
         self.alerts: deque[dict] = deque(maxlen=RECENT_ALERTS)
         self._outside: set[int] = set()
         self._lost: set[int] = set()
+        self.lost_alert_after_s = float(lost_alert_after_s)
+        #: Vessels lost but not yet alerted: since when (wall s) and why.
+        self._lost_pending: dict[int, tuple[float, str]] = {}
 
     @property
     def fleet(self) -> str:
@@ -78,7 +85,7 @@ class WebFeed:
         """Apply one event at wall time ``now_s`` (s); returns the messages and the kinds to ask again."""
         applied = self.view.applied
         reaction = self.console.handle(event, now_s)
-        out: list[Message] = []
+        out: list[Message] = self.tick(now_s)
         if isinstance(event, Received) and self.view.applied != applied:
             _, vid, kind = parse_vessel_key(event.key)  # applied: so a vessel key of this fleet
             view = self.view.vessels[vid]
@@ -143,11 +150,23 @@ class WebFeed:
             return []
         return self._lost_changed(vid, lost, "the GCS hears nothing from it", now_s)
 
-    def _lost_changed(self, vid: int, lost: bool, why: str, now_s: float) -> list[Message]:
-        if lost and vid not in self._lost:
+    def tick(self, now_s: float) -> list[Message]:
+        """The lost alerts now due (call it about twice a second when no event comes)."""
+        due = [vid for vid, (since, _) in self._lost_pending.items() if now_s - since >= self.lost_alert_after_s]
+        out = []
+        for vid in due:
+            since, why = self._lost_pending.pop(vid)
             self._lost.add(vid)
-            return [self.alert("warn", f"vessel {vid} lost: {why}", now_s, vid)]
-        if not lost and vid in self._lost:
+            out.append(self.alert("warn", f"vessel {vid} lost since {utc_text(since)}: {why}", now_s, vid))
+        return out
+
+    def _lost_changed(self, vid: int, lost: bool, why: str, now_s: float) -> list[Message]:
+        if lost:
+            if vid not in self._lost and vid not in self._lost_pending:
+                self._lost_pending[vid] = (now_s, why)
+            return self.tick(now_s)
+        self._lost_pending.pop(vid, None)  # back before the alert: none
+        if vid in self._lost:
             self._lost.discard(vid)
             return [self.alert("info", f"vessel {vid} is back", now_s, vid)]
         return []

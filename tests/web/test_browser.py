@@ -10,41 +10,20 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import re
 import shutil
-import subprocess
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
 from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY, REPO
+from tests.procs import oceano_process
 
 pytestmark = pytest.mark.e2e
 
 SPEED = 5.0
 WAIT_MS = 30_000
-
-
-@contextlib.contextmanager
-def _process(args: list[str], log: Path):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    with open(log, "w") as out:
-        proc = subprocess.Popen(args, cwd=REPO, env=env, stdout=out, stderr=subprocess.STDOUT)
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=10)
 
 
 def _until(pred, what: str, procs=(), timeout_s: float = 60.0):
@@ -101,22 +80,22 @@ def fleet(tmp_path_factory):
     udp, zport = free_udp_port(), free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
     with contextlib.ExitStack() as stack:
-        gcs = stack.enter_context(_process(
-            PY + ["gcs", "--link", f"udpin:127.0.0.1:{udp}", "--zenoh-listen", endpoint, "--fleet", "web",
+        gcs = stack.enter_context(oceano_process(
+            *["gcs", "--link", f"udpin:127.0.0.1:{udp}", "--zenoh-listen", endpoint, "--fleet", "web",
                   "--zenoh-users", str(tmp / "users.txt"), "--zenoh-operator", "operator",
                   "--time-scale", str(SPEED), "--mission", f"1:{mission}", "--mission", f"2:{mission}",
                   "--states-out", str(tmp / "states.jsonl"), "-v"],
-            tmp / "gcs.log"))
-        sim = stack.enter_context(_process(
-            PY + ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{udp}", "--speed", str(SPEED),
-                  "--duration", "900"], tmp / "sim.log"))
+            log=tmp / "gcs.log"))
+        sim = stack.enter_context(oceano_process(
+            *["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{udp}", "--speed", str(SPEED),
+                  "--duration", "900"], log=tmp / "sim.log"))
         servers = {}
         for account in ("operator", "viewer"):
             log = tmp / f"web-{account}.log"
-            proc = stack.enter_context(_process(
-                PY + ["web", "--connect", endpoint, "--fleet", "web", "--user", account,
+            proc = stack.enter_context(oceano_process(
+                *["web", "--connect", endpoint, "--fleet", "web", "--user", account,
                       "--password-file", str(tmp / ("op.pw" if account == "operator" else "viewer.pw")),
-                      "--listen", "127.0.0.1:0", "--mission", "limfjord", "--command-timeout", "3"], log))
+                      "--listen", "127.0.0.1:0", "--mission", "limfjord", "--command-timeout", "3"], log=log))
             servers[account] = (proc, log)
         urls = {}
         for account, (proc, log) in servers.items():
@@ -246,8 +225,8 @@ def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
     replay = fleet["tmp"] / "replay.jsonl"
     replay.write_text("\n".join(recorded) + "\n")  # what the GCS wrote so far, frozen
     log = fleet["tmp"] / "web-replay.log"
-    with _process(PY + ["web", "--replay", str(replay), "--replay-speed", "200", "--fleet", "web",
-                        "--listen", "127.0.0.1:0", "--mission", "limfjord"], log) as proc:
+    with oceano_process(*["web", "--replay", str(replay), "--replay-speed", "200", "--fleet", "web",
+                        "--listen", "127.0.0.1:0", "--mission", "limfjord"], log=log) as proc:
         url = _until(lambda: re.search(r"at (http://\S+)", log.read_text()), "oceano web --replay", [proc]).group(1)
         page = fleet["browser"].new_page(viewport={"width": 1200, "height": 700})
         page.goto(url)

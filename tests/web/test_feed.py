@@ -53,17 +53,29 @@ def test_a_withdrawn_token_is_a_lost_vessel_alert_and_in_the_snapshot() -> None:
     feed.handle(Presence("oceano/f/vessel/2/alive", True), 0.0)
     feed.handle(PresenceSynced(), 0.0)
     out, _ = feed.handle(Presence("oceano/f/vessel/2/alive", False), 1_800_000_000.0)
-    kinds = [m["t"] for _, m in out]
-    assert kinds == ["alive", "alert"]
-    assert out[1][1]["text"].startswith("vessel 2 lost") and out[1][1]["utc"] == "2027-01-15T08:00:00Z"
+    assert [m["t"] for _, m in out] == ["alive"]  # the table says lost at once; the alert waits
+    assert feed.tick(1_800_000_001.0) == []
+    (alert,) = [m for _, m in feed.tick(1_800_000_002.0)]
+    assert alert["text"] == "vessel 2 lost since 2027-01-15T08:00:00Z: its liveliness token was withdrawn"
+    assert alert["utc"] == "2027-01-15T08:00:02Z"
     snap = feed.snapshot()
     assert [m["t"] for m in snap] == ["access", "alert", "alive", "state"]
     assert snap[2]["alive"] is False
 
 
+def _link(vid: int, lost: bool, stamp: int) -> Received:
+    return Received("sub", f"oceano/f/vessel/{vid}/link",
+                    json.dumps({"schema": "oceano.link/1", "vessel": vid, "lost": lost}).encode(), stamp)
+
+
 def test_a_lost_link_alerts_once_whatever_says_it_first() -> None:
-    feed = WebFeed("f")
-    link = Received("sub", "oceano/f/vessel/4/link",
-                    json.dumps({"schema": "oceano.link/1", "vessel": 4, "lost": True}).encode(), 1)
-    assert sum(m["t"] == "alert" for _, m in feed.handle(link, 0.0)[0]) == 1
+    feed = WebFeed("f", lost_alert_after_s=0.0)
+    assert sum(m["t"] == "alert" for _, m in feed.handle(_link(4, True, 1), 0.0)[0]) == 1
     assert sum(m["t"] == "alert" for _, m in feed.handle(Presence("oceano/f/vessel/4/alive", False), 0.0)[0]) == 0
+
+
+def test_a_vessel_lost_and_found_within_the_hold_raises_no_alert() -> None:
+    feed = WebFeed("f", lost_alert_after_s=2.0)
+    feed.handle(_link(5, True, 1), 10.0)
+    out, _ = feed.handle(_link(5, False, 2), 11.0)
+    assert [m for _, m in out if m["t"] == "alert"] == [] and feed.tick(20.0) == []

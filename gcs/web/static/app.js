@@ -128,7 +128,7 @@ function fit() {
 function scaleBar(w, h) {
   const target = 120 / S.view.k, p = Math.pow(10, Math.floor(Math.log10(target)));
   const m = [1, 2, 5, 10].map((f) => f * p).filter((l) => l <= target).pop() || p;
-  const len = m * S.view.k, x0 = 12, y0 = h - 30;
+  const len = m * S.view.k, x0 = 12, y0 = 62;
   return `<line class="scale" x1="${x0}" y1="${y0}" x2="${x0 + len}" y2="${y0}"/>` +
     `<text class="scaletext" x="${x0}" y="${y0 - 4}">${m >= 1000 ? m / 1000 + " km" : m + " m"}</text>` +
     `<text class="scaletext" x="${w - 24}" y="22">N ↑</text>`;
@@ -153,7 +153,7 @@ function drawMap() {
       out.push(`<polyline class="path" points="${pts(list)}"/>`);
       const mi = v.state && v.state.mission;
       if (mi && mi.path_id === p.path_id && num(mi.current_index) !== null && num(mi.held_end) !== null) {
-        const held = list.slice(Math.max(0, mi.current_index), Math.max(0, mi.held_end) + 1);
+        const held = list.slice(Math.max(0, mi.current_index), Math.max(0, mi.held_end));  // held_end: one past the last held
         if (held.length > 1) out.push(`<polyline class="held" points="${pts(held)}"/>`);
       }
     }
