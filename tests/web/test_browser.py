@@ -200,6 +200,9 @@ def test_a_reader_account_cannot_command(fleet) -> None:
     cid = page.evaluate("window.oceano.send({verb: 'hold', vessel: 2})")
     page.wait_for_selector(f"#replies li[data-id='{cid}'][data-ok='false']", timeout=WAIT_MS)
     assert "CommandTimeout" in page.inner_text(f"#replies li[data-id='{cid}']")
+    page.wait_for_function("document.querySelector('#alerts').textContent.includes('command hold to vessel 2 refused')",
+                           timeout=WAIT_MS)
+    assert not page.is_checked("#sound")  # alerts are silent unless asked
     assert fleet["bus"].mode(2) == "AUTO"
     page.close()
 
@@ -207,6 +210,8 @@ def test_a_reader_account_cannot_command(fleet) -> None:
 def test_an_operators_hold_reaches_the_boat(fleet) -> None:
     page, _ = _page(fleet, "operator")
     assert page.inner_text("#access") == "commands: operator"
+    units = page.inner_text("header .units")
+    assert "metres" in units and "compass" in units and "UTC" in units
     hold = page.locator("button[data-verb='hold'][data-vessel='1']")
     assert hold.is_enabled()
     hold.click()
@@ -216,6 +221,25 @@ def test_an_operators_hold_reaches_the_boat(fleet) -> None:
     page.wait_for_function("document.querySelector(\"tr[data-vessel='1'] .c-mode\").textContent.startsWith('HOLD')",
                            timeout=WAIT_MS)
     assert bus.mode(2) == "AUTO"
+    page.close()
+
+
+def test_a_route_drawn_on_the_map_is_assigned_to_the_boat(fleet) -> None:
+    page, _ = _page(fleet, "operator")
+    bus = fleet["bus"]
+    with bus.lock:
+        here = bus.latest[2]
+    path_before = here["mission"]["path_id"]
+    page.click("button[data-verb='assign'][data-vessel='2']")
+    box = page.locator("#map").bounding_box()
+    for dx, dy in ((20.0, 0.0), (40.0, 20.0), (20.0, 40.0)):  # metres from the boat, east and north
+        sx, sy = page.evaluate("([x, y]) => window.oceano.toScreen(x, y)", [here["x_m"] + dx, here["y_m"] + dy])
+        page.mouse.click(box["x"] + sx, box["y"] + sy)
+    assert page.inner_text("#drawn") == "3"
+    page.click("#drawsend")
+    page.wait_for_selector("#replies li[data-ok='true']", timeout=WAIT_MS)
+    _until(lambda: (bus.latest[2].get("mission") or {}).get("path_id", path_before) != path_before,
+           "vessel 2 on its new path on the bus", fleet["procs"])
     page.close()
 
 

@@ -254,6 +254,6 @@ function frame(ts) {
   requestAnimationFrame(frame);
 }
 // For people at a console and for tests: the model and the way commands go out.
-window.oceano = { state: S, send };
+window.oceano = { state: S, send, toScreen };
 connect();
 requestAnimationFrame(frame);
