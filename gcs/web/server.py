@@ -219,11 +219,10 @@ class WebServer:
                 if wait > 0:
                     await asyncio.sleep(wait)  # the throttle: updates meanwhile coalesce
                 client.wake.clear()
-                if client.outbox.take_resync():
-                    batch = self.feed.snapshot()
+                batch = client.outbox.take()
+                if client.outbox.take_resync():  # its keyed messages were dropped: the whole fleet again
+                    batch += self.feed.snapshot()
                     self.counts["resyncs"] += 1
-                else:
-                    batch = client.outbox.take()
                 if not batch:
                     continue
                 last = client.sending_since = loop.time()

@@ -1,0 +1,32 @@
+"""``oceano web``'s words: bad options and an unreachable router are refused with a line naming them."""
+
+from __future__ import annotations
+
+import pytest
+
+from gcs.cli import main
+from gcs.demo import free_tcp_port
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--listen", "8080"], "--listen '8080': expected HOST:PORT"),
+    (["--listen", "127.0.0.1:99999"], "expected HOST:PORT"),
+    (["--max-rate", "0"], "--max-rate, --replay-speed and --command-timeout must be > 0"),
+    (["--mission", "atlantis"], "not a bundled mission; bundled missions: limfjord"),
+    (["--connect", "nonsense"], "--connect"),
+    (["--user", "viewer"], "needs a password file"),
+])
+def test_bad_options_exit_2_naming_them(args: list[str], words: str, capsys) -> None:
+    assert main(["web", *args]) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_a_missing_replay_file_exits_1_naming_it(tmp_path, capsys) -> None:
+    assert main(["web", "--replay", str(tmp_path / "none.jsonl"), "--listen", "127.0.0.1:0"]) == 1
+    assert "none.jsonl: No such file" in capsys.readouterr().err
+
+
+def test_no_router_exits_1_saying_where_it_looked(capsys) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    assert main(["web", "--connect", endpoint, "--wait", "0.5", "--listen", "127.0.0.1:0"]) == 1
+    assert f"cannot connect to ['{endpoint}']" in capsys.readouterr().err
