@@ -17,7 +17,8 @@ at most :data:`MAX_IN_FLIGHT` unanswered per browser. Whether a command is allow
 decided here: it goes to the GCS's ``command`` queryable as this server's Zenoh account, and
 Zenoh's access control lets it through or not; the page greys the buttons when the account
 does not reach the queryable, and every command gets its reply (or the timeout) shown.
-A WebSocket opened from a page of another origin (a cross-site script) is refused.
+A WebSocket opened from a page of another origin (a cross-site script) is refused, and so is
+one past :data:`MAX_CLIENTS`.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ WEB_VERBS = ("hold", "resume", "start", "assign", "status")
 WEB_ARGS = ("vessel", "waypoints", "start", "closed")
 MAX_INPUT_BYTES = 64 * 1024
 MAX_IN_FLIGHT = 4
+#: Most browsers at once (each costs an outbox of up to one message per vessel and kind).
+MAX_CLIENTS = 100
 #: The kernel's send buffer of a browser's socket (bytes). Left to autotuning it grows to
 #: megabytes (tcp_wmem), which a slow browser would drain for minutes before it saw a newer
 #: state; kept small, the socket pushes back within a frame or two and the outbox coalesces,
@@ -169,7 +172,7 @@ class WebServer:
                 "max_pending": max((len(c.outbox) for c in clients), default=0),
                 #: Browsers whose socket has not taken a frame for over a second.
                 "stalled": sum(c.sending_since is not None and now - c.sending_since > 1.0 for c in clients),
-                "coalesced_now": sum(c.outbox.coalesced for c in clients),
+                "coalesced": self.counts["coalesced"] + sum(c.outbox.coalesced for c in clients),
                 "vessels": len(self.feed.view.vessels), "can_command": self.feed.can_command}
 
     async def _socket(self, request: web.Request) -> web.StreamResponse:
@@ -177,6 +180,9 @@ class WebServer:
         if origin is not None and urlsplit(origin).netloc != request.host:
             self.counts["refused_origin"] += 1
             raise web.HTTPForbidden(text=f"WebSocket from origin {origin!r} refused: not this server's page")
+        if len(self.clients) >= MAX_CLIENTS:
+            self.counts["refused_clients"] += 1
+            raise web.HTTPServiceUnavailable(text=f"{MAX_CLIENTS} browsers are connected already")
         ws = web.WebSocketResponse(max_msg_size=MAX_INPUT_BYTES, heartbeat=20.0)
         await ws.prepare(request)
         sock = request.transport.get_extra_info("socket") if request.transport is not None else None

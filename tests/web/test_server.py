@@ -113,3 +113,21 @@ def test_commands_are_passed_on_and_answered_and_bad_input_is_refused_and_counte
         await server.stop()
 
     asyncio.run(main())
+
+
+def test_a_browser_past_the_bound_is_refused_and_counted(monkeypatch) -> None:
+    import gcs.web.server as server_module
+
+    monkeypatch.setattr(server_module, "MAX_CLIENTS", 1)
+
+    async def main() -> None:
+        _, server, url = await _serve(None)
+        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws") as ws:
+            await ws.receive(timeout=10)
+            with pytest.raises(aiohttp.WSServerHandshakeError) as info:
+                await http.ws_connect(url + "/ws")
+            assert info.value.status == 503
+        assert server.stats()["refused_clients"] == 1
+        await server.stop()
+
+    asyncio.run(main())

@@ -169,7 +169,7 @@ function drawMap() {
     const rx = Math.max(1, 2 * (num(s.sigma_x_m) ?? num(s.sigma_pos_m) ?? 0) * S.view.k);
     const ry = Math.max(1, 2 * (num(s.sigma_y_m) ?? num(s.sigma_pos_m) ?? 0) * S.view.k);
     const hdg = num(s.heading_rad) === null ? 0 : compass(s.heading_rad);
-    out.push(`<g class="vessel ${st}" data-vessel="${v.id}" data-x="${s.x_m}" data-y="${s.y_m}" data-t="${s.t_s}">` +
+    out.push(`<g class="vessel ${st}" data-vessel="${v.id}" data-x="${s.x_m}" data-y="${s.y_m}" data-t="${esc(s.t_s)}">` +
       `<ellipse class="ellipse" cx="${sx.toFixed(1)}" cy="${sy.toFixed(1)}" rx="${rx.toFixed(1)}" ry="${ry.toFixed(1)}"/>` +
       `<polygon class="icon" points="0,-11 7,8 0,4 -7,8" transform="translate(${sx.toFixed(1)},${sy.toFixed(1)}) rotate(${hdg.toFixed(1)})"/>` +
       `<text class="label" x="${(sx + 10).toFixed(1)}" y="${(sy - 8).toFixed(1)}">${v.id}</text></g>`);
@@ -187,11 +187,11 @@ function row(v) {
   const s = v.state || {}, l = v.link || {}, mi = s.mission || {}, st = status(v);
   const loss = num(l.loss) === null ? null : 100 * l.loss;
   const age = v.recvMs === null ? null : (Date.now() - v.recvMs) / 1000;
-  const prog = num(mi.progress) === null ? "-" : `${mi.current_index}/${mi.total} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
+  const prog = num(mi.progress) === null ? "-" : `${esc(mi.current_index)}/${esc(mi.total)} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
   const off = !S.canCommand || !S.connected;
   const why = off ? ` disabled title="this server's Zenoh account does not reach the GCS's command queryable (not an operator)"` : "";
   const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${v.id}"${off || !S.verbs.includes(verb) ? why || " disabled" : ""}>${label}</button>`;
-  return `<tr data-vessel="${v.id}" data-t="${s.t_s ?? ""}"><td>${v.id}</td><td class="c-status l ${st}">${st}</td>` +
+  return `<tr data-vessel="${v.id}" data-t="${esc(s.t_s ?? "")}"><td>${v.id}</td><td class="c-status l ${st}">${st}</td>` +
     `<td class="c-mode l">${esc(s.mode ?? "-")}${s.armed === false ? " (disarmed)" : ""}</td><td class="c-speed">${fmt(s.speed_mps, 2)}</td>` +
     `<td class="c-hdg">${num(s.heading_rad) === null ? "-" : compass(s.heading_rad).toFixed(1)}</td>` +
     `<td class="c-sigma">${fmt(s.sigma_pos_m, 2)}</td><td class="c-loss">${fmt(loss, 1)}</td><td class="c-age">${fmt(age, 1)}</td>` +
