@@ -200,7 +200,8 @@ function row(v) {
 
 function drawTable() {
   const ids = [...S.vessels.keys()].sort((a, b) => a - b);
-  $("rows").innerHTML = ids.map((id) => row(S.vessels.get(id))).join("");
+  $("rows").innerHTML = ids.length ? ids.map((id) => row(S.vessels.get(id))).join("")
+    : `<tr><td colspan="10" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
   $("conn").textContent = S.connected ? "connected" : "disconnected";
   $("conn").className = "tag " + (S.connected ? "on" : "off");
   $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand ? "commands: operator" : "commands: read-only";
