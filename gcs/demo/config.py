@@ -19,7 +19,7 @@ class DemoConfig:
     table_console: bool = False  # a live table on this terminal
     late_console: bool = True  # one more console started late, asked once (latest state at once)
     zenoh_port: int = 7447
-    web_port: int | None = 8080  # oceano web (a free port if taken); None: no web console
+    web_port: int | None = None  # oceano web on this port (a free one if taken); None: none (the CLI: 8080)
     mavlink_out: bool = True
     mavlink_out_port: int | None = None  # where MAVLink out goes (udpout); None: a free port
     spacing_m: float = 2.0
