@@ -117,7 +117,7 @@ class ZenohFleet:
         ask: set[str] = set()
         for event in batch:
             if isinstance(event, CommandAccess):
-                out.append(self.feed.set_access(event.matching))
+                out += self.feed.set_access(event.matching, now_s)
                 continue
             try:
                 messages, kinds = self.feed.handle(event, now_s)

@@ -8,7 +8,8 @@ message a browser understands, a JSON object with a type ``t``:
 - ``state``, ``path``, ``link`` (``v``: vessel id, ``d``: the bus payload as the GCS put it),
 - ``alive`` (``v``, ``alive``: the vessel's liveliness token),
 - ``alert`` (``level`` ``warn``/``info``, ``text``, ``utc``): a vessel lost or back, out of the
-  geofence or back inside, a refused command (:meth:`WebFeed.alert`),
+  geofence or back inside, a refused command (:meth:`WebFeed.alert`), the GCS's command
+  queryable gone or back,
 - ``access`` (``command``: whether this server's account reaches the ``command`` queryable).
 
 Each message comes with its coalescing key (:class:`gcs.web.outbox.Outbox`): ``(kind, vessel)``
@@ -66,6 +67,7 @@ class WebFeed:
         if fence is not None:
             shapely.prepare(fence)
         self.can_command = False
+        self._had_access = False
         self.alerts: deque[dict] = deque(maxlen=RECENT_ALERTS)
         self._outside: set[int] = set()
         self._lost: set[int] = set()
@@ -103,10 +105,20 @@ class WebFeed:
                 out += self._lost_changed(vid, not event.alive, "its liveliness token was withdrawn", now_s)
         return out, reaction.ask
 
-    def set_access(self, can_command: bool) -> Message:
-        """Whether this server's account reaches the ``command`` queryable (the ACL says so)."""
-        self.can_command = bool(can_command)
-        return ("access",), {"t": "access", "command": self.can_command}
+    def set_access(self, can_command: bool, now_s: float) -> list[Message]:
+        """Whether this server's account reaches the ``command`` queryable (the ACL says so).
+
+        Losing it after having had it means the GCS (or the way to its router) went: an alert.
+        """
+        was, self.can_command = self.can_command, bool(can_command)
+        out: list[Message] = [(("access",), {"t": "access", "command": self.can_command})]
+        if was and not self.can_command:
+            out.append(self.alert("warn", "the GCS's command queryable is gone (GCS stopped, or its router "
+                                  "unreachable): commands are off", now_s))
+        elif self._had_access and self.can_command and not was:
+            out.append(self.alert("info", "the GCS's command queryable is back: commands are on", now_s))
+        self._had_access = self._had_access or self.can_command
+        return out
 
     def alert(self, level: str, text: str, now_s: float, vessel: int | None = None) -> Message:
         """An alert for every browser (kept for late joiners)."""

@@ -79,3 +79,13 @@ def test_a_vessel_lost_and_found_within_the_hold_raises_no_alert() -> None:
     feed.handle(_link(5, True, 1), 10.0)
     out, _ = feed.handle(_link(5, False, 2), 11.0)
     assert [m for _, m in out if m["t"] == "alert"] == [] and feed.tick(20.0) == []
+
+
+def test_losing_the_command_queryable_after_having_it_is_an_alert() -> None:
+    feed = WebFeed("f")
+    assert [m["t"] for _, m in feed.set_access(False, 0.0)] == ["access"]  # never had it: a reader
+    assert [m["t"] for _, m in feed.set_access(True, 1.0)] == ["access"]
+    gone = feed.set_access(False, 2.0)
+    assert gone[0][1] == {"t": "access", "command": False} and "is gone" in gone[1][1]["text"]
+    assert "is back" in feed.set_access(True, 3.0)[1][1]["text"]
+    assert feed.snapshot()[0] == {"t": "access", "command": True}
