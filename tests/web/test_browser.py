@@ -262,3 +262,17 @@ def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
         assert page.inner_text("#mode") == "replay" and page.inner_text("#access") == "replay: no commands"
         assert page.locator("button[data-verb]:enabled").count() == 0
         page.close()
+
+
+def test_when_the_gcs_stops_the_page_says_so_and_turns_commands_off(fleet) -> None:
+    # Last of the module: it stops the fleet's GCS.
+    page, _ = _page(fleet, "operator")
+    assert page.locator("button[data-verb='hold'][data-vessel='2']").is_enabled()
+    gcs = fleet["procs"][0]
+    gcs.terminate()
+    gcs.wait(timeout=30)
+    page.wait_for_function("document.querySelector('#alerts').textContent.includes(\"command queryable is gone\")",
+                           timeout=WAIT_MS)
+    assert page.inner_text("#access") == "commands: read-only"
+    assert page.locator("button[data-verb]:enabled").count() == 0
+    page.close()
