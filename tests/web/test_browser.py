@@ -121,6 +121,9 @@ def _page(fleet, account: str):
     page = fleet["browser"].new_page(viewport={"width": 1400, "height": 760})
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
+    # Nothing may come from anywhere but this server (no CDN, no tiles): anything else is an error.
+    base = fleet["urls"][account].replace("http://", "")
+    page.on("request", lambda r: None if r.url.split("//", 1)[1].startswith(base) else errors.append(r.url))
     page.goto(fleet["urls"][account])
     page.wait_for_function("document.querySelectorAll('g.vessel').length == 2", timeout=WAIT_MS)
     return page, errors
