@@ -34,6 +34,8 @@ from urllib.parse import urlsplit
 import orjson
 from aiohttp import WSMsgType, web
 
+from gcs.bus.payloads import error_envelope
+
 from .basemap import BaseMap
 from .feed import Message, WebFeed, utc_text
 from .outbox import Outbox
@@ -277,14 +279,19 @@ class WebServer:
     async def _command(self, client: _Client, cid: int, payload: dict) -> None:
         try:
             envelope = await self.commander(payload)
+        except Exception as exc:  # the commander's own failure is this command's reply, never silence
+            self.counts[f"command_error:{type(exc).__name__}"] += 1
+            envelope = error_envelope(exc)
         finally:
             client.in_flight -= 1
-        client.put(None, {"t": "reply", "id": cid, "verb": payload["verb"], "vessel": payload.get("vessel"),
+        vessel = payload.get("vessel")
+        vessel = vessel if isinstance(vessel, int) and not isinstance(vessel, bool) else None
+        client.put(None, {"t": "reply", "id": cid, "verb": payload["verb"], "vessel": vessel,
                           "envelope": envelope, "utc": utc_text(time.time())})
         if not envelope.get("ok"):
             self.counts["commands_failed"] += 1
             error = envelope.get("error") or {}
-            target = f" to vessel {payload['vessel']}" if "vessel" in payload else ""
+            target = f" to vessel {vessel}" if vessel is not None else ""
             self.publish([self.feed.alert("warn", f"command {payload['verb']}{target} refused: "
-                                          f"{error.get('type', '?')}: {error.get('message', '')}", time.time(),
-                                          payload.get("vessel") if isinstance(payload.get("vessel"), int) else None)])
+                                          f"{error.get('type', '?')}: {str(error.get('message', ''))[:300]}",
+                                          time.time(), vessel)])

@@ -131,3 +131,21 @@ def test_a_browser_past_the_bound_is_refused_and_counted(monkeypatch) -> None:
         await server.stop()
 
     asyncio.run(main())
+
+
+def test_a_commander_that_fails_still_answers_the_browser() -> None:
+    async def commander(payload: dict) -> dict:
+        raise RuntimeError("the executor is gone")
+
+    async def main() -> None:
+        _, server, url = await _serve(commander)
+        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws") as ws:
+            await ws.receive(timeout=10)
+            await ws.send_str(json.dumps({"t": "command", "id": 7, "verb": "status"}))
+            reply = await _until(ws, lambda m: m["t"] == "reply")
+            assert reply["envelope"] == {"ok": False, "error": {"type": "RuntimeError",
+                                                                "message": "the executor is gone"}}
+        assert server.stats()["command_error:RuntimeError"] == 1
+        await server.stop()
+
+    asyncio.run(main())
