@@ -138,6 +138,7 @@ function drawMap() {
   const [w, h] = size();
   svg.setAttribute("viewBox", `0 0 ${w} ${h}`);
   if (!S.fitted) S.fitted = fit();
+  const viewKey = `${w}x${h}|${S.view.cx}|${S.view.cy}|${S.view.k}`;
   const out = [];
   if (S.map) {
     for (const poly of S.map.water) {
@@ -150,7 +151,10 @@ function drawMap() {
     const p = v.path;
     if (p && Array.isArray(p.x_m) && Array.isArray(p.y_m)) {
       const list = p.x_m.map((x, i) => [x, p.y_m[i]]);
-      out.push(`<polyline class="path" points="${pts(list)}"/>`);
+      // A path changes once per plan, the view when the operator pans: its points are kept until either does.
+      const key = `${viewKey}|${p.path_id}|${list.length}`;
+      if (!v.pathSvg || v.pathSvg[0] !== key || v.pathSvg[2] !== p) v.pathSvg = [key, `<polyline class="path" points="${pts(list)}"/>`, p];
+      out.push(v.pathSvg[1]);
       const mi = v.state && v.state.mission;
       if (mi && mi.path_id === p.path_id && num(mi.current_index) !== null && num(mi.held_end) !== null) {
         const held = list.slice(Math.max(0, mi.current_index), Math.max(0, mi.held_end));  // held_end: one past the last held
