@@ -10,7 +10,9 @@ message a browser understands, a JSON object with a type ``t``:
 - ``alert`` (``level`` ``warn``/``info``, ``text``, ``utc``): a vessel lost or back, out of the
   geofence or back inside, a refused command (:meth:`WebFeed.alert`), the GCS's command
   queryable gone or back,
-- ``access`` (``command``: whether this server's account reaches the ``command`` queryable).
+- ``access`` (``command``: whether this server's account reaches the ``command`` queryable),
+- ``track`` (``v``, ``xy``: the last :data:`TRACK_POINTS` positions, local ENU m), in the snapshot
+  only: a browser that connects late sees where the vessels have been.
 
 Each message comes with its coalescing key (:class:`gcs.web.outbox.Outbox`): ``(kind, vessel)``
 for the latest-value kinds, None for alerts. :meth:`WebFeed.snapshot` is everything a browser
@@ -35,6 +37,8 @@ from gcs.console import ConsoleFeed, FleetView
 Message = tuple[Hashable | None, dict]
 #: Alerts a browser that connects late still sees.
 RECENT_ALERTS = 50
+#: Positions kept per vessel (the track a browser that connects late is sent; the page's length).
+TRACK_POINTS = 400
 
 
 def utc_text(wall_s: float) -> str:
@@ -71,6 +75,7 @@ class WebFeed:
         self.alerts: deque[dict] = deque(maxlen=RECENT_ALERTS)
         self._outside: set[int] = set()
         self._lost: set[int] = set()
+        self._tracks: dict[int, deque[tuple[float, float]]] = {}
         self.lost_alert_after_s = float(lost_alert_after_s)
         #: Vessels lost but not yet alerted: since when (wall s) and why.
         self._lost_pending: dict[int, tuple[float, str]] = {}
@@ -94,6 +99,7 @@ class WebFeed:
             payload = getattr(view, kind)
             out.append(((kind, vid), {"t": kind, "v": vid, "d": payload}))
             if kind == "state":
+                self._track(vid, payload)
                 out += self._check_fence(vid, payload, now_s)
             elif kind == "link":
                 out += self._check_link(vid, payload, now_s)
@@ -133,11 +139,24 @@ class WebFeed:
             view = self.view.vessels[vid]
             if view.alive is not None:
                 out.append({"t": "alive", "v": vid, "alive": view.alive})
+            track = self._tracks.get(vid)
+            if track:
+                out.append({"t": "track", "v": vid, "xy": [list(p) for p in track]})
             for kind in ("path", "link", "state"):
                 payload = getattr(view, kind)
                 if payload is not None:
                     out.append({"t": kind, "v": vid, "d": payload})
         return out
+
+    def _track(self, vid: int, state: dict) -> None:
+        x, y = state.get("x_m"), state.get("y_m")
+        if not (_finite(x) and _finite(y)):
+            return
+        track = self._tracks.get(vid)
+        if track is None:
+            track = self._tracks[vid] = deque(maxlen=TRACK_POINTS)
+        if not track or track[-1] != (x, y):
+            track.append((x, y))
 
     # ------------------------------------------------------------------ alerts
     def _check_fence(self, vid: int, state: dict, now_s: float) -> list[Message]:

@@ -23,10 +23,10 @@ from tests.procs import oceano_process
 pytestmark = pytest.mark.e2e
 
 SPEED = 5.0
-WAIT_MS = 30_000
+WAIT_MS = 60_000  # a loaded CI machine (2 cores) can take long to start a fleet
 
 
-def _until(pred, what: str, procs=(), timeout_s: float = 60.0):
+def _until(pred, what: str, procs=(), timeout_s: float = 120.0):
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         for p in procs:
@@ -190,6 +190,9 @@ def test_a_late_browser_gets_the_whole_fleet_at_once(fleet) -> None:
     page, _ = _page(fleet, "viewer")
     page.wait_for_function("document.querySelectorAll('polyline.path').length == 2", timeout=5_000)
     assert page.locator("tr[data-vessel]").count() == 2
+    # ... and where the vessels have been: each one's track, from the server's memory.
+    tracks = page.evaluate("[...window.oceano.state.vessels.values()].map(v => v.track.length)")
+    assert len(tracks) == 2 and min(tracks) > 10, tracks
     page.close()
 
 

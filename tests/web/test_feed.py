@@ -59,8 +59,20 @@ def test_a_withdrawn_token_is_a_lost_vessel_alert_and_in_the_snapshot() -> None:
     assert alert["text"] == "vessel 2 lost since 2027-01-15T08:00:00Z: its liveliness token was withdrawn"
     assert alert["utc"] == "2027-01-15T08:00:02Z"
     snap = feed.snapshot()
-    assert [m["t"] for m in snap] == ["access", "alert", "alive", "state"]
+    assert [m["t"] for m in snap] == ["access", "alert", "alive", "track", "state"]
     assert snap[2]["alive"] is False
+
+
+def test_the_snapshot_carries_each_vessels_recent_track() -> None:
+    from gcs.web.feed import TRACK_POINTS
+
+    feed = WebFeed("f")
+    for k in range(TRACK_POINTS + 10):
+        feed.handle(_state(1, float(k), float(k)), 0.0)
+    feed.handle(_state(1, 1e6, float(TRACK_POINTS + 9)), 0.0)  # the same place: not a new point
+    (track,) = [m for m in feed.snapshot() if m["t"] == "track"]
+    assert len(track["xy"]) == TRACK_POINTS
+    assert track["xy"][0] == [10.0, 0.0] and track["xy"][-1] == [float(TRACK_POINTS + 9), 0.0]
 
 
 def _link(vid: int, lost: bool, stamp: int) -> Received:

@@ -43,6 +43,7 @@ function handle(m) {
       }
       break;
     }
+    case "track": if (Array.isArray(m.xy)) vessel(m.v).track = m.xy.slice(-TRACK_POINTS); break;
     case "path": vessel(m.v).path = m.d; break;
     case "link": vessel(m.v).link = m.d; break;
     case "alive": vessel(m.v).alive = m.alive; break;
