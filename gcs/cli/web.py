@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     opts = WebOptions(fleet=args.fleet, host=host, port=port, bus=bus,
                       replay=Path(args.replay) if args.replay else None, replay_speed=args.replay_speed,
                       replay_loop=args.replay_loop, basemap=basemap, max_rate_hz=args.max_rate,
-                      command_timeout_s=args.command_timeout)
+                      query_timeout_s=max(0.1, args.wait), command_timeout_s=args.command_timeout)
 
     async def main() -> dict:
         stop = asyncio.Event()

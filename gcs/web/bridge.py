@@ -46,6 +46,10 @@ class ZenohFleet:
         A client configuration (:meth:`BusConfig.client`).
     feed, server : WebFeed, WebServer
         The model and the server it feeds (on ``loop``).
+    loop : asyncio.AbstractEventLoop
+        The server's loop: the watch's events are applied there.
+    query_timeout_s : float
+        How long the latest-value and liveliness queries wait for replies (s).
     command_timeout_s : float
         How long a command waits for the GCS's reply (s).
     """
@@ -81,6 +85,7 @@ class ZenohFleet:
         return self
 
     def close(self) -> None:
+        """Stop the pump thread and close the session (if open). Idempotent."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)

@@ -32,6 +32,7 @@ class WebOptions:
     basemap: BaseMap | None = None
     max_rate_hz: float = 20.0
     stale_after_s: float = 5.0
+    query_timeout_s: float = 5.0  # the late-joiner queries' wait for replies
     command_timeout_s: float = 5.0
 
 
@@ -49,10 +50,12 @@ async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Ev
         server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="replay")
     else:
         server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="live")
-        fleet = ZenohFleet(opts.bus, feed, server, loop, command_timeout_s=opts.command_timeout_s)
+        fleet = ZenohFleet(opts.bus, feed, server, loop, query_timeout_s=opts.query_timeout_s,
+                           command_timeout_s=opts.command_timeout_s)
         server.commander = fleet.command
-        await loop.run_in_executor(None, fleet.open)
     try:
+        if fleet is not None:
+            await loop.run_in_executor(None, fleet.open)
         host, port = await server.start(opts.host, opts.port)
         if opts.replay is not None:
             tasks.append(asyncio.ensure_future(play(records, opts.replay_speed, feed, server.publish,
