@@ -6,7 +6,8 @@ may hold, resume, start and assign routes, and Zenoh's access control decides), 
 page and a WebSocket per browser on ``--listen`` (default ``127.0.0.1:8080``: this machine only;
 whoever reaches the page commands with this server's account). ``--mission`` draws the mission's
 water polygon, geofence and waypoints under the vessels (a file, or a bundled mission's name).
-``--replay states.jsonl`` plays a GCS's recorded states instead, at ``--replay-speed``.
+``--replay states.jsonl`` plays a GCS's recorded states instead, at ``--replay-speed`` (a
+``.tlog``: the states the fusion makes from it again).
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where browsers connect (default 127.0.0.1:8080; port 0: a free one)")
     parser.add_argument("--mission", default=None, metavar="FILE",
                         help="mission file (TOML/GeoJSON) or bundled name (limfjord) for the base map")
-    parser.add_argument("--replay", default=None, metavar="STATES_JSONL",
-                        help="play a GCS's recorded states.jsonl instead of connecting")
+    parser.add_argument("--replay", default=None, metavar="FILE",
+                        help="play a GCS's recorded states.jsonl (or its .tlog, fused again) instead of connecting")
     parser.add_argument("--replay-speed", type=float, default=1.0, metavar="X",
                         help="replay X times faster than recorded (default 1)")
     parser.add_argument("--replay-loop", action="store_true", help="start the replay again at its end")

@@ -3,7 +3,8 @@
 The GCS's ``states_out`` file holds one JSON object a line, the ``oceano.state/1`` and
 ``oceano.path/1`` payloads it published (and raw GNSS and sample records, skipped here). :func:`read_states` reads and checks
 them; :func:`play` hands them to a :class:`gcs.web.feed.WebFeed` as if they came from the bus,
-paced by their ``t_s`` (simulated or GCS seconds) divided by ``speed``.
+paced by their ``t_s`` (simulated or GCS seconds) divided by ``speed``. A tlog
+(:func:`read_tlog_states`) is played as the states the fusion makes from it again (no paths).
 """
 
 from __future__ import annotations
@@ -25,6 +26,22 @@ from .feed import Message, WebFeed
 
 class ReplayFileError(GcsError, ValueError):
     """A states file that cannot be replayed (names the file and line)."""
+
+
+def read_tlog_states(path: str | Path, fleet: str) -> list[tuple[float, Received]]:
+    """``(t_s, event)`` of the states the fusion makes again from a GCS's tlog (:func:`gcs.replay.replay_states`)."""
+    from gcs.replay import replay_states
+
+    out = []
+    try:
+        for n, state in enumerate(replay_states(path), 1):
+            out.append((float(state["t_s"]), Received("replay", vessel_key(fleet, state["vessel"], "state"),
+                                                      json.dumps(state).encode(), n)))
+    except OSError as exc:
+        raise ReplayFileError(f"{path}: {exc.strerror or exc}") from exc
+    except ValueError as exc:  # TlogError: a record that is not a frame
+        raise ReplayFileError(f"{path}: {exc}") from exc
+    return out
 
 
 def read_states(path: str | Path, fleet: str, max_lines: int = 5_000_000) -> list[tuple[float, Received]]:

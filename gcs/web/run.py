@@ -26,7 +26,7 @@ class WebOptions:
     host: str = "127.0.0.1"
     port: int = 8080
     bus: BusConfig | None = None  # live: the Zenoh client configuration
-    replay: Path | None = None  # replay: a states.jsonl file
+    replay: Path | None = None  # replay: a states.jsonl file, or a .tlog
     replay_speed: float = 1.0
     replay_loop: bool = False
     basemap: BaseMap | None = None
@@ -39,14 +39,15 @@ class WebOptions:
 async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Event) -> dict:
     """Serve until ``stop`` is set; ``ready(url)`` once listening. Returns the server's stats."""
     from .bridge import ZenohFleet
-    from .replay import play, read_states
+    from .replay import play, read_states, read_tlog_states
 
     loop = asyncio.get_running_loop()
     feed = WebFeed(opts.fleet, fence=opts.basemap.fence if opts.basemap else None, stale_after_s=opts.stale_after_s)
     fleet = None
     tasks = []
     if opts.replay is not None:
-        records = read_states(opts.replay, opts.fleet)
+        reader = read_tlog_states if opts.replay.suffix == ".tlog" else read_states
+        records = reader(opts.replay, opts.fleet)
         server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="replay")
     else:
         server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="live")

@@ -84,7 +84,7 @@ def fleet(tmp_path_factory):
             *["gcs", "--link", f"udpin:127.0.0.1:{udp}", "--zenoh-listen", endpoint, "--fleet", "web",
                   "--zenoh-users", str(tmp / "users.txt"), "--zenoh-operator", "operator",
                   "--time-scale", str(SPEED), "--mission", f"1:{mission}", "--mission", f"2:{mission}",
-                  "--states-out", str(tmp / "states.jsonl"), "-v"],
+                  "--states-out", str(tmp / "states.jsonl"), "--tlog", str(tmp / "gcs.tlog"), "-v"],
             log=tmp / "gcs.log"))
         sim = stack.enter_context(oceano_process(
             *["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{udp}", "--speed", str(SPEED),
@@ -268,6 +268,11 @@ def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
         assert page.inner_text("#mode") == "replay" and page.inner_text("#access") == "replay: no commands"
         assert page.locator("button[data-verb]:enabled").count() == 0
         page.close()
+    # The tlog of the same run replays too: the fusion again, both vessels.
+    from gcs.web.replay import read_tlog_states
+
+    again = read_tlog_states(fleet["tmp"] / "gcs.tlog", "web")
+    assert {e.key for _, e in again} == {"oceano/web/vessel/1/state", "oceano/web/vessel/2/state"}
 
 
 def test_when_the_gcs_stops_the_page_says_so_and_turns_commands_off(fleet) -> None:

@@ -50,3 +50,14 @@ def test_a_bad_line_is_refused_naming_file_and_line(tmp_path: Path, line: str, m
 def test_a_missing_file_is_a_replay_error(tmp_path: Path) -> None:
     with pytest.raises(ReplayFileError, match="No such file"):
         read_states(tmp_path / "none.jsonl", "replayed")
+
+
+def test_a_tlog_that_is_not_one_is_a_replay_error(tmp_path: Path) -> None:
+    from gcs.web.replay import read_tlog_states
+
+    bad = tmp_path / "bad.tlog"
+    bad.write_bytes(b"\x00" * 8 + b"not a mavlink frame at all")
+    with pytest.raises(ReplayFileError, match="bad.tlog"):
+        read_tlog_states(bad, "replayed")
+    with pytest.raises(ReplayFileError, match="No such file"):
+        read_tlog_states(tmp_path / "none.tlog", "replayed")
