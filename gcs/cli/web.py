@@ -69,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, BusError, GcsError) as exc:
         print(f"oceano web: {exc}", file=sys.stderr)
         return 2
+    if host not in ("127.0.0.1", "::1", "localhost") and not args.replay:
+        print(f"oceano web: listening on {host}: whoever reaches the page commands as "
+              f"{args.user or 'this Zenoh session'}; put your own access control in front", file=sys.stderr)
     opts = WebOptions(fleet=args.fleet, host=host, port=port, bus=bus,
                       replay=Path(args.replay) if args.replay else None, replay_speed=args.replay_speed,
                       replay_loop=args.replay_loop, basemap=basemap, max_rate_hz=args.max_rate,

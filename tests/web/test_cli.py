@@ -30,3 +30,10 @@ def test_no_router_exits_1_saying_where_it_looked(capsys) -> None:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     assert main(["web", "--connect", endpoint, "--wait", "0.5", "--listen", "127.0.0.1:0"]) == 1
     assert f"cannot connect to ['{endpoint}']" in capsys.readouterr().err
+
+
+def test_listening_beyond_this_machine_warns_who_may_command(tmp_path, capsys) -> None:
+    # The warning comes before anything opens; the router is not there, so it then exits 1.
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    assert main(["web", "--connect", endpoint, "--wait", "0.5", "--listen", "0.0.0.0:0"]) == 1
+    assert "whoever reaches the page commands as this Zenoh session" in capsys.readouterr().err
