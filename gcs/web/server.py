@@ -122,8 +122,8 @@ class WebServer:
         await self._runner.setup()
         site = web.TCPSite(self._runner, host, port)
         await site.start()
-        sock = site._server.sockets[0]  # the port actually bound, when 0 was asked
-        return sock.getsockname()[0], sock.getsockname()[1]
+        address = self._runner.addresses[0]  # the port actually bound, when 0 was asked
+        return address[0], address[1]
 
     async def stop(self) -> None:
         for client in list(self.clients):
