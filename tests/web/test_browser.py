@@ -1,7 +1,7 @@
 """The web console in a real headless Chromium (Debian's), against a real GCS, SITL boats and Zenoh ACL.
 
 One fleet for the module: ``oceano gcs`` (embedded router, a users file: ``operator`` may command,
-``viewer`` only read), ``oceano sim`` with two boats on the Limfjord mission, and two ``oceano web``
+``viewer`` only read), ``oceano sim`` with two boats on a long mission at Aalborg, and two ``oceano web``
 servers, one logged in as the operator and one as the reader. A test-side Zenoh session (the
 reader's account) records every state the GCS puts, so the page is checked against the bus.
 """
@@ -18,7 +18,7 @@ import time
 import pytest
 
 from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import oceano_process
+from tests.procs import leg_mission, oceano_process
 
 pytestmark = pytest.mark.e2e
 
@@ -70,13 +70,13 @@ def fleet(tmp_path_factory):
     import zenoh
 
     from gcs.bus import BusConfig
-    from planner import bundled_mission_path
-
     tmp = tmp_path_factory.mktemp("web")
     (tmp / "users.txt").write_text("operator:op-secret\nviewer:view-secret\n")
     (tmp / "op.pw").write_text("op-secret\n")
     (tmp / "viewer.pw").write_text("view-secret\n")
-    mission = bundled_mission_path()
+    # Legs of 3 km at 2 m/s: no boat finishes (and stops in HOLD) while the tests run, however slow.
+    mission = tmp / "long.toml"
+    mission.write_text(leg_mission((0.0, 0.0), (1500.0, 0.0), (1500.0, 40.0), (0.0, 40.0), name="web test"))
     udp, zport = free_udp_port(), free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
     with contextlib.ExitStack() as stack:
