@@ -32,7 +32,8 @@ Example ``gcs.toml``::
     password_file = "gcs.password"
 
     [mavlink_out]
-    url = "udpout:127.0.0.1:14551"         # where QGroundControl / MAVProxy listen
+    url = "udpout:127.0.0.1:14551"         # the vehicle proxy: where QGroundControl / MAVProxy listen
+    network = 0                            # whose vessels it shows (one endpoint per network)
 
     [radio]
     baud = 9600
@@ -167,7 +168,10 @@ class ZenohConfig(_Table):
 
 
 class MavlinkOutConfig(_Table):
+    """The MAVLink vehicle proxy's endpoint (gcs.proxy): the vessels of one network, by system id."""
+
     url: str
+    network: Annotated[int, Meta(ge=0, le=MAX_NETWORK)] = 0
 
 
 class RadioConfig(_Table):
@@ -239,6 +243,11 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     @property
     def mavlink_out_url(self) -> str | None:
         return self.mavlink_out.url if isinstance(self.mavlink_out, MavlinkOutConfig) else self.mavlink_out
+
+    @property
+    def mavlink_out_network(self) -> int:
+        """The network whose vessels MAVLink out shows (a system id space of its own)."""
+        return self.mavlink_out.network if isinstance(self.mavlink_out, MavlinkOutConfig) else 0
 
     def core(self, geofence: Any = None) -> CoreConfig:
         """The core's part of the tree (``geofence``: the loaded polygon, see :func:`load_geofence`)."""

@@ -30,7 +30,6 @@ from .config import GcsConfig
 from .errors import CommandFailed, StoreError
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .linkplan import price_batches
-from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
 from .tlog import TlogWriter
 from .link.transports import Link, UdpLink, is_datagram, open_link
 from .vessel_id import split, vessel_id
@@ -42,7 +41,6 @@ log = logging.getLogger("oceano.gcs")
 words = logging.getLogger("oceano.gcs.events")
 
 TICK_S = 0.01
-MAVLINK_OUT_PERIOD_S = 0.5
 SUMMARY_PERIOD_S = 30.0  # GCS seconds between the fleet summaries
 FINISHED_CHECK_S = 1.0  # GCS seconds between looks for missions that have finished
 
@@ -137,10 +135,7 @@ class GcsService:
         self._store_logged: set[str] = set()
         self._last_store = 0.0
         self._last_estimates = 0.0
-        self._mav_out_link: UdpLink | None = None
-        self._mav_out = MavlinkOut()
-        self._mav_out_peers = PeerTable()  # whom a udpin MAVLink out answers
-        self._last_mav_out = 0.0
+        self._proxy = None  # the MAVLink vehicle proxy (gcs.proxy.ProxyEndpoint) on MAVLink out
         self._assigned: set[int] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._flush_scheduled = False
@@ -174,10 +169,12 @@ class GcsService:
                                accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
         if self.config.mavlink_out_url:
-            link = await open_link(self.config.mavlink_out_url, self._on_mav_out_data)
-            assert isinstance(link, UdpLink)
-            self._mav_out_link = link
-            log.info("MAVLink out: %s", self.config.mavlink_out_url)
+            from .proxy import CoreFleet, ProxyCore
+            from .proxy.shell import ProxyEndpoint
+
+            fleet = CoreFleet(self.core, self._execute, network=self.config.mavlink_out_network)
+            self._proxy = await ProxyEndpoint(self.config.mavlink_out_url, ProxyCore(fleet), self.clock).open()
+            log.info("MAVLink out (vehicle proxy): %s", self.config.mavlink_out_url)
         if self.bus is not None:
             from .bus import asyncio_handler
 
@@ -271,15 +268,16 @@ class GcsService:
             return
         self._execute(actions)
 
-    def _on_mav_out_data(self, data: bytes, addr: Any) -> None:
-        if not isinstance(addr, tuple):
-            return
-        for ev in self._mav_out_peers.receive(addr[:2], data, self.clock()):
-            if isinstance(ev, PeerAdmitted):
-                log.info("MAVLink out: answering %s:%d", *ev.peer)
-            elif isinstance(ev, PeerEvicted):
-                log.info("MAVLink out: %s:%d evicted (silent %.1f s) for a newcomer", *ev.peer, ev.silent_s)
-            # refused senders are counted only (PeerTable.stats): a flood must not flood the log
+    @property
+    def _mav_out_peers(self):
+        """Whom a udpin MAVLink out answers (:class:`gcs.mavlink_out.PeerTable`)."""
+        return self._proxy.peers if self._proxy is not None else None
+
+    @property
+    def proxy_address(self) -> tuple[str, int]:
+        """Where the MAVLink vehicle proxy listens (or sends from)."""
+        assert self._proxy is not None
+        return self._proxy.local_address
 
     # ------------------------------------------------------------------ actions
     def _execute(self, actions) -> None:
@@ -391,8 +389,8 @@ class GcsService:
                      "commands": self.stats.commands, "command_errors": self.stats.command_errors,
                      "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults)}
         out.update(self.output_status())
-        if self._mav_out_link is not None:
-            out["mavlink_out"] = {"peers": len(self._mav_out_peers.peers), **vars(self._mav_out_peers.stats)}
+        if self._proxy is not None:
+            out["mavlink_out"] = self._proxy.status()
         if self.bus is not None:
             out["bus"] = vars(self.bus.stats())
         return out
@@ -453,28 +451,8 @@ class GcsService:
 
     # --------------------------------------------------------------------- loop
     def _mavlink_out(self, now_s: float) -> None:
-        if self._mav_out_link is None or now_s - self._last_mav_out < MAVLINK_OUT_PERIOD_S:
-            return
-        self._last_mav_out = now_s
-        if self._mav_out_link.url.scheme == "udpin":
-            for ev in self._mav_out_peers.expire(now_s):
-                log.info("MAVLink out: %s:%d forgotten (silent %.1f s)", *ev.peer, ev.silent_s)
-            peers: list = self._mav_out_peers.peers
-            if not peers:
-                return
-        else:
-            peers = [None]
-        boot_ms = int((now_s - self._boot) * 1000)
-        frames = []
-        for v in self.core.vessels.values():
-            if v.network != 0:
-                continue  # one MAVLink system id space: network 0's vessels (the others are on Zenoh)
-            frames.append(self._mav_out.heartbeat(v.sysid, v.mode, v.armed, self.core.is_lost(v.vid)))
-            if v.fused is not None:
-                frames += self._mav_out.position(self.core.state_payload(v), boot_ms)
-        for f in frames:
-            for peer in peers:
-                self._mav_out_link.send(f, peer)
+        if self._proxy is not None:
+            self._proxy.tick(now_s)
 
     async def run(self, stop: asyncio.Event) -> ServiceStats:
         self._loop = asyncio.get_running_loop()
@@ -542,9 +520,9 @@ class GcsService:
         for link in self.links.values():
             link.close()
         self.links.clear()
-        if self._mav_out_link is not None:
-            self._mav_out_link.close()
-            self._mav_out_link = None
+        if self._proxy is not None:
+            self._proxy.close()
+            self._proxy = None
         if self._tlog is not None:
             self._tlog.close()
         if self._states_out is not None:

@@ -80,6 +80,16 @@ def _one_target(args: dict) -> None:
                            "([[x_m, y_m], ...] in the fleet's local ENU frame)", "assign", "waypoints")
 
 
+#: The modes an operator may ask for by name (ArduPilot Rover's, :class:`dialect.modes.RoverMode`).
+OPERATOR_MODES = ("HOLD", "AUTO", "GUIDED", "RTL")
+
+
+def _known_mode(args: dict) -> None:
+    if args["mode"] not in OPERATOR_MODES:
+        raise CommandError(f"mode: mode={_short(args['mode'])}: expected one of {', '.join(OPERATOR_MODES)}",
+                           "mode", "mode")
+
+
 def _batch_fits(args: dict) -> None:
     rate, cycle = args.get("rate_hz"), args.get("cycle_s")
     if rate is not None and cycle is not None and round(rate * cycle) > 255:
@@ -101,6 +111,11 @@ VERBS: dict[str, Verb] = {v.name: v for v in (
     Verb("start", "arm and switch to AUTO", (_vessel(),)),
     Verb("hold", "switch to HOLD (keep station)", (_vessel(),)),
     Verb("resume", "switch back to AUTO", (_vessel(),)),
+    Verb("arm", "arm or disarm", (_vessel(), Arg("armed", "bool", "true: arm, false: disarm", required=True))),
+    Verb("mode", "switch to a Rover mode by name", (_vessel(), Arg("mode", "text", "HOLD, AUTO, GUIDED or RTL",
+                                                                    required=True)), _known_mode),
+    Verb("goto", "plan a path from where the vessel is to a point and sail it (AUTO)",
+         (_vessel(), Arg("point", "point", "the goal in the fleet's local ENU frame (m)", required=True))),
     Verb("set_rates", "telemetry rate and cycle of every network's link plan (fleet-wide: no vessel)",
          (Arg("rate_hz", "number", "samples per second per vessel", lo=MIN_RATE_HZ, hi=MAX_RATE_HZ),
           Arg("cycle_s", "number", "time-division cycle (s)", lo=MIN_CYCLE_S, hi=MAX_CYCLE_S)),
@@ -203,4 +218,4 @@ def describe_verbs() -> str:
     return "\n".join(lines)
 
 
-__all__ = ["Arg", "CommandError", "MAX_OFFSET_M", "MAX_WAYPOINTS", "VERBS", "Verb", "describe_verbs", "validate"]
+__all__ = ["Arg", "CommandError", "MAX_OFFSET_M", "MAX_WAYPOINTS", "OPERATOR_MODES", "VERBS", "Verb", "describe_verbs", "validate"]

@@ -678,6 +678,24 @@ class GcsCore:
     def _cmd_resume(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
         return self._cmd_hold(args, now_s, MODE_AUTO)
 
+    def _cmd_arm(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        vid, armed = args["vessel"], args["armed"]
+        v = self._vessel(vid)
+        if not v.oceano:
+            return {"vessel": vid, "queued": ["arm" if armed else "disarm"]}, [Drive(vid, "arm" if armed else "disarm")]
+        assert v.commands is not None
+        v.commands.submit(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1 if armed else 0)
+        return {"vessel": vid, "sysid": v.sysid, "queued": ["arm" if armed else "disarm"]}, []
+
+    def _cmd_mode(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        return self._cmd_hold(args, now_s, int(RoverMode[args["mode"]]))
+
+    def _cmd_goto(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        vid = args["vessel"]
+        actions = self.assign_path(vid, np.asarray([args["point"]], dtype=float)) + self.set_mode(vid, MODE_AUTO)
+        v = self.vessels[vid]
+        return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
+
     def _cmd_set_rates(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
         rate = args.get("rate_hz", self.config.rate_hz)
         cycle = args.get("cycle_s", self.config.cycle_s)

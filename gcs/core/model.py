@@ -43,7 +43,7 @@ class Alive:
 
 @dataclass(frozen=True)
 class Drive:
-    """An operation for a standard vessel's MAVSDK shell: ``arm``, or ``mode`` (arg: Rover custom mode)."""
+    """An operation for a standard vessel's MAVSDK shell: ``arm``, ``disarm``, or ``mode`` (arg: Rover custom mode)."""
 
     vid: int
     op: str

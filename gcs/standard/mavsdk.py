@@ -99,7 +99,7 @@ def mavsdk_url(url: str) -> str:
 
 @dataclass
 class StandardOp:
-    """An operator request for a standard vessel: ``arm``, ``mode`` (arg: custom mode)."""
+    """An operator request for a standard vessel: ``arm``, ``disarm``, ``mode`` (arg: custom mode)."""
 
     what: str
     arg: int = 0
@@ -278,6 +278,8 @@ class StandardVessel:
             try:
                 if op.what == "arm":
                     await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+                elif op.what == "disarm":
+                    await self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
                 elif op.what == "mode":
                     if op.arg == MODE_AUTO and self.io.mission(self.sysid) is not None:
                         # AUTO without a mission on board is refused: wait for the first window.

@@ -1,0 +1,12 @@
+"""The GCS as a MAVLink vehicle proxy: every fused vessel as an ArduPilot Rover boat for standard tools.
+
+:class:`ProxyCore` (:mod:`gcs.proxy.core`) is the sans-IO core, :class:`CoreFleet`
+(:mod:`gcs.proxy.fleet`) its window on the GCS core, :class:`ProxyEndpoint`
+(:mod:`gcs.proxy.shell`) the thin asyncio shell on a UDP (in or out) or TCP endpoint.
+"""
+
+from .core import Datagram, Fleet, ProxyCore, ProxyStats
+from .fleet import CoreFleet
+from .telemetry import VesselView
+
+__all__ = ["CoreFleet", "Datagram", "Fleet", "ProxyCore", "ProxyStats", "VesselView"]

@@ -1,0 +1,467 @@
+"""The GCS as a MAVLink vehicle for every vessel it fuses: a sans-IO proxy core.
+
+Ground stations (QGroundControl, MAVProxy, MAVSDK) connect to one endpoint and see each vessel
+of a network as an ArduPilot Rover boat with its own system id. :class:`ProxyCore` takes the
+bytes a client sent (:meth:`~ProxyCore.receive`) and the time (:meth:`~ProxyCore.tick`) and
+returns :class:`Datagram` values for the shell to send; it never opens a socket or reads a
+clock. It keeps, per client, its parser, its telemetry rates (:mod:`gcs.proxy.streams`) and an
+encoder per vessel (so each client sees gap-free sequence numbers), and per vessel a
+:class:`Session`: the mission as uploaded (the protocol is the SITL boat's own
+:class:`simulator.vehicle.missions.MissionServer`) and where its waypoints fall on the planned
+path.
+
+What a client asks is answered in three ways. Telemetry, parameters, the home position,
+TIMESYNC, PING, PROTOCOL_VERSION, MAVFTP (a prompt NAK: not supported), fence and rally lists
+(empty) are answered by the GCS from what it knows. Commands that change a vessel
+(:mod:`gcs.proxy.commands`) become operator verbs run through the fleet (the same validated path
+as the Zenoh ``command`` queryable): a refused verb is DENIED at once, an accepted one is
+acknowledged IN_PROGRESS and then with the boat's own COMMAND_ACK as the radio brought it
+back, or FAILED after the uplink's retries or ``ack_timeout_s``; a stock boat's is ACCEPTED once
+its reported mode/arming shows the change. An uploaded mission becomes waypoints for the
+planner (verb ``assign``): the GCS plans the Euler-spiral path and uplinks it in windows;
+MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+from dataclasses import dataclass, field, replace
+from typing import Protocol
+
+import numpy as np
+
+from dialect._generated import oceano as mav
+from dialect.modes import RoverMode
+from dialect.stream import Encoder, Frame, FrameParser
+from simulator.vehicle.missions import MISSION_MESSAGES, MissionCleared, MissionItem, MissionServer, MissionStored
+from simulator.vehicle.missions import Reply as MissionReply
+
+from ..errors import CommandError
+from . import params as prm
+from .commands import Answer, Operate, goto, set_mode, translate
+from .params import Param
+from .streams import ClientStreams
+from .telemetry import VesselView, build
+
+ACK_TIMEOUT_S = 60.0  # an operated command without the boat's answer this long: FAILED (GCS s)
+FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
+_NAV = mav.MAV_CMD_NAV_WAYPOINT
+_GLOBAL = frozenset({mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                     mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
+
+
+class Fleet(Protocol):
+    """What the proxy needs of the GCS (:class:`gcs.proxy.fleet.CoreFleet`, or a test's fake)."""
+
+    def views(self, now_s: float) -> list[VesselView]: ...
+    def command(self, request: dict, now_s: float) -> dict: ...
+    def radio_mark(self, vid: int) -> int: ...
+    def radio_result(self, vid: int, mark: int, command: int) -> int | None: ...
+    def path(self, vid: int) -> tuple[int, int, int, bool] | None: ...
+    def marks(self, vid: int, waypoints_xy_m: np.ndarray) -> list[int]: ...
+    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]: ...
+    def params(self, vid: int) -> tuple[Param, ...]: ...
+
+
+@dataclass(frozen=True)
+class Datagram:
+    """Bytes for one client."""
+
+    client: Hashable
+    data: bytes
+
+
+@dataclass
+class Client:
+    key: Hashable
+    parser: FrameParser
+    heard_s: float
+    streams: ClientStreams = field(default_factory=ClientStreams)
+    encoders: dict[int, Encoder] = field(default_factory=dict)
+
+    def encode(self, sysid: int, message) -> bytes:
+        enc = self.encoders.get(sysid)
+        if enc is None:
+            enc = self.encoders[sysid] = Encoder(sysid, mav.MAV_COMP_ID_AUTOPILOT1)
+        return enc.encode(message)
+
+
+@dataclass
+class Pending:
+    """An operated command waiting for the boat's answer."""
+
+    client: Hashable
+    vid: int
+    sysid: int
+    answers: int  # the command id (or SET_MODE's message id) the final COMMAND_ACK names
+    src: tuple[int, int]  # the client's system and component
+    op: Operate
+    oceano: bool
+    mark: int
+    deadline_s: float
+
+
+@dataclass
+class Session:
+    """One vessel's mission as a client uploaded it, and where its waypoints are on the path."""
+
+    missions: MissionServer = field(default_factory=MissionServer)
+    nav_seqs: list[int] = field(default_factory=list)  # item seqs the planner was given
+    marks: list[int] = field(default_factory=list)  # their sub-waypoint indices on the path
+    path_id: int | None = None
+    reached: int = 0  # nav items reported reached
+    client: Hashable = None  # who spoke the mission protocol last (an upload's re-requests go there)
+
+
+@dataclass
+class ProxyStats:
+    clients_admitted: int = 0
+    clients_dropped: int = 0
+    not_a_client: int = 0  # bytes from a sender the shell had not admitted
+    frames_in: int = 0
+    bad_frames: int = 0
+    unknown_target: int = 0
+    commands: int = 0
+    commands_refused: int = 0  # a verb refused (CommandError): DENIED
+    commands_unsupported: int = 0
+    commands_failed: int = 0  # no answer from the boat in time, or the retries spent
+    missions_uploaded: int = 0
+    missions_refused: int = 0
+    params_refused: int = 0
+    ftp_naks: int = 0
+
+
+def _text(sysid_text: str) -> mav.MAVLink_statustext_message:
+    return mav.MAVLink_statustext_message(mav.MAV_SEVERITY_WARNING, sysid_text[:50].encode("ascii", "replace"))
+
+
+class ProxyCore:
+    """See the module docstring. ``fleet`` is the GCS; times are GCS seconds."""
+
+    def __init__(self, fleet: Fleet, ack_timeout_s: float = ACK_TIMEOUT_S) -> None:
+        self.fleet = fleet
+        self.ack_timeout_s = ack_timeout_s
+        self.clients: dict[Hashable, Client] = {}
+        self.sessions: dict[int, Session] = {}
+        self.pending: list[Pending] = []
+        self.stats = ProxyStats()
+        self._views: dict[int, VesselView] = {}  # by endpoint system id, as of the last call
+        self._boot_s: float | None = None
+
+    # ------------------------------------------------------------------ clients
+    def add_client(self, key: Hashable, now_s: float, datagram: bool = True) -> Client:
+        """A client the shell admitted (see :class:`gcs.proxy.shell.ProxyEndpoint`: who may be one)."""
+        c = self.clients.get(key)
+        if c is None:
+            c = self.clients[key] = Client(key, FrameParser(datagram=datagram), now_s)
+            self.stats.clients_admitted += 1
+        return c
+
+    def drop(self, key: Hashable) -> None:
+        """A client gone (silent, evicted, disconnected): its rates and pending answers with it."""
+        if self.clients.pop(key, None) is not None:
+            self.stats.clients_dropped += 1
+        self.pending = [p for p in self.pending if p.client != key]
+
+    # ------------------------------------------------------------------ receive
+    def receive(self, key: Hashable, data: bytes, now_s: float) -> list[Datagram]:
+        """Bytes from client ``key`` (one it added); returns the answers."""
+        client = self.clients.get(key)
+        if client is None:
+            self.stats.not_a_client += 1
+            return []
+        out: list[Datagram] = []
+        self._refresh(now_s)
+        for ev in client.parser.feed(data):
+            if not isinstance(ev, Frame) or ev.message is None:
+                self.stats.bad_frames += 1
+                continue
+            client.heard_s = now_s
+            self.stats.frames_in += 1
+            try:
+                out += self._message(client, ev, now_s)
+            except (ValueError, TypeError, OverflowError) as exc:  # a field the builders cannot take
+                self.stats.bad_frames += 1
+                out.append(self._to(client, next(iter(self._views), 1), _text(f"refused: {exc}")))
+        return out
+
+    def _to(self, client: Client, sysid: int, message) -> Datagram:
+        return Datagram(client.key, client.encode(sysid, message))
+
+    def _targets(self, m) -> list[VesselView]:
+        target = getattr(m, "target_system", 0)
+        if target == 0:
+            return list(self._views.values())
+        v = self._views.get(target)
+        if v is None:
+            self.stats.unknown_target += 1
+            return []
+        return [v]
+
+    def _message(self, client: Client, ev: Frame, now_s: float) -> list[Datagram]:
+        m, msgid, src = ev.message, ev.msgid, (ev.sysid, ev.compid)
+        if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
+            return []
+        if msgid == mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM:
+            client.streams.request_stream(m.req_stream_id, m.req_message_rate, bool(m.start_stop))
+            return []
+        if msgid == mav.MAVLINK_MSG_ID_TIMESYNC:
+            if m.tc1 != 0:
+                return []  # an answer, not a request
+            return [self._to(client, v.sysid, mav.MAVLink_timesync_message(int(now_s * 1e9), m.ts1))
+                    for v in self._views.values()]
+        if msgid == mav.MAVLINK_MSG_ID_PING:
+            if m.target_system != 0:
+                return []
+            return [self._to(client, v.sysid, mav.MAVLink_ping_message(m.time_usec, m.seq, *src))
+                    for v in self._views.values()]
+        out: list[Datagram] = []
+        for v in self._targets(m):
+            out += self._for_vessel(client, v, ev, src, now_s)
+        return out
+
+    def _for_vessel(self, client: Client, v: VesselView, ev: Frame, src: tuple[int, int],
+                    now_s: float) -> list[Datagram]:
+        m, msgid = ev.message, ev.msgid
+        if msgid == mav.MAVLINK_MSG_ID_COMMAND_LONG:
+            p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+            return self._command(client, v, m.command, p, False, src, now_s)
+        if msgid == mav.MAVLINK_MSG_ID_COMMAND_INT:
+            p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
+            return self._command(client, v, m.command, p, True, src, now_s)
+        if msgid == mav.MAVLINK_MSG_ID_SET_MODE:
+            return self._operate(client, v, set_mode(v.vid, m.base_mode, m.custom_mode),
+                                 mav.MAVLINK_MSG_ID_SET_MODE, src, now_s)
+        if msgid in (mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+                     mav.MAVLINK_MSG_ID_PARAM_SET):
+            return self._param(client, v, m, msgid, now_s)
+        if msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
+            return [self._ftp_nak(client, v, m, src)]
+        if msgid in (mav.MAVLINK_MSG_ID_MISSION_ITEM_INT, mav.MAVLINK_MSG_ID_MISSION_ITEM) and m.current == 2:
+            return self._guided_item(client, v, m, src, now_s)
+        if msgid in MISSION_MESSAGES:
+            return self._mission(client, v, m, src, now_s)
+        return []
+
+    # ------------------------------------------------------------------ commands
+    def _ack(self, client: Client, v: VesselView, command: int, result: int, src: tuple[int, int],
+             progress: int = 0) -> Datagram:
+        return self._to(client, v.sysid, mav.MAVLink_command_ack_message(command, result, progress, 0, *src))
+
+    def _command(self, client: Client, v: VesselView, command: int, p: tuple, is_int: bool,
+                 src: tuple[int, int], now_s: float) -> list[Datagram]:
+        self.stats.commands += 1
+        if command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msgid = int(p[0]) if math.isfinite(p[0]) else -1
+            return [self._ack(client, v, command, client.streams.set_interval(msgid, p[1]), src)]
+        return self._operate(client, v, translate(v, command, p, is_int, self.fleet.to_local), command, src, now_s)
+
+    def _operate(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
+                 now_s: float) -> list[Datagram]:
+        return self._start(client, v, t, answers, src, now_s)[1]
+
+    def _start(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
+               now_s: float) -> tuple[int, list[Datagram]]:
+        """The first answer to a command (its MAV_RESULT) and the messages to send."""
+        if isinstance(t, Answer):
+            if t.result == mav.MAV_RESULT_UNSUPPORTED:
+                self.stats.commands_unsupported += 1
+            out = [self._ack(client, v, answers, t.result, src)]
+            for msgid in t.follow_up:
+                msg = build(msgid, v, self._boot_ms(now_s))
+                if msg is not None:
+                    out.append(self._to(client, v.sysid, msg))
+            return t.result, out
+        same = [q for q in self.pending if (q.client, q.vid, q.answers) == (client.key, v.vid, answers)]
+        if same:  # the client's retry of a command in flight: it is still in flight
+            return mav.MAV_RESULT_IN_PROGRESS, [self._ack(client, v, answers, mav.MAV_RESULT_IN_PROGRESS, src)]
+        mark = self.fleet.radio_mark(v.vid)
+        try:
+            self.fleet.command(t.request, now_s)
+        except CommandError as exc:
+            self.stats.commands_refused += 1
+            return mav.MAV_RESULT_DENIED, [self._ack(client, v, answers, mav.MAV_RESULT_DENIED, src),
+                                           self._to(client, v.sysid, _text(str(exc)))]
+        self.pending.append(Pending(client.key, v.vid, v.sysid, answers, src, t, v.kind == "oceano", mark,
+                                    now_s + self.ack_timeout_s))
+        return mav.MAV_RESULT_IN_PROGRESS, [self._ack(client, v, answers, mav.MAV_RESULT_IN_PROGRESS, src)]
+
+    def _settle(self, now_s: float) -> list[Datagram]:
+        """Final COMMAND_ACKs of the operated commands whose outcome is known."""
+        out, still = [], []
+        for q in self.pending:
+            result = self._outcome(q, now_s)
+            client = self.clients.get(q.client)
+            if result is None:
+                still.append(q)
+                continue
+            if result == mav.MAV_RESULT_FAILED:
+                self.stats.commands_failed += 1
+            if client is not None:
+                v = self._views.get(q.sysid)
+                if v is not None:
+                    out.append(self._ack(client, v, q.answers, result, q.src))
+        self.pending = still
+        return out
+
+    def _outcome(self, q: Pending, now_s: float) -> int | None:
+        if q.oceano and q.op.radio_command is not None:
+            r = self.fleet.radio_result(q.vid, q.mark, q.op.radio_command)
+            if r is not None:
+                return mav.MAV_RESULT_FAILED if r < 0 else r
+        else:
+            v = self._views.get(q.sysid)
+            if v is not None and (q.op.mode is None or v.mode == q.op.mode) and (
+                    q.op.armed is None or v.armed == q.op.armed):
+                return mav.MAV_RESULT_ACCEPTED
+        return mav.MAV_RESULT_FAILED if now_s >= q.deadline_s else None
+
+    # ------------------------------------------------------------------ parameters
+    def _param(self, client: Client, v: VesselView, m, msgid: int, now_s: float) -> list[Datagram]:
+        table = self.fleet.params(v.vid)
+        if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+            return [self._to(client, v.sysid, prm.value_message(table, i)) for i in range(len(table))]
+        name = prm.param_name(m)
+        i = prm.find(table, name, m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1)
+        if i is None:
+            return []
+        if msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
+            why = None
+            if name in prm.SETTABLE and math.isfinite(m.param_value):
+                try:
+                    self.fleet.command({"verb": "set_rates", prm.SETTABLE[name]: float(m.param_value)}, now_s)
+                    table = self.fleet.params(v.vid)
+                except CommandError as exc:
+                    why = str(exc)
+            else:
+                why = f"{name} is read-only (GCS config)"
+            if why is not None:
+                self.stats.params_refused += 1
+                return [self._to(client, v.sysid, _text(why)), self._to(client, v.sysid, prm.value_message(table, i))]
+        return [self._to(client, v.sysid, prm.value_message(table, i))]
+
+    def _ftp_nak(self, client: Client, v: VesselView, m, src: tuple[int, int]) -> Datagram:
+        self.stats.ftp_naks += 1
+        req = bytes(m.payload)
+        seq = (int.from_bytes(req[0:2], "little") + 1) & 0xFFFF
+        payload = seq.to_bytes(2, "little") + bytes([req[2], FTP_NAK, 1, req[3], 0, 0]) + bytes(4) + bytes(
+            [FTP_ERR_UNKNOWN_COMMAND])
+        payload += bytes(251 - len(payload))
+        return self._to(client, v.sysid, mav.MAVLink_file_transfer_protocol_message(0, *src, list(payload)))
+
+    # ------------------------------------------------------------------ missions
+    def _session(self, vid: int) -> Session:
+        s = self.sessions.get(vid)
+        if s is None:
+            s = self.sessions[vid] = Session()
+        return s
+
+    def _guided_item(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
+        item = MissionItem.from_mavlink(m)
+        t = goto(v.vid, item.x * 1e-7, item.y * 1e-7, self.fleet.to_local)
+        first, out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s)
+        # ArduPilot answers a guided item with a MISSION_ACK, not a COMMAND_ACK: the pending
+        # command's final COMMAND_ACK still follows (clients ignore one they did not ask for).
+        result = mav.MAV_MISSION_ACCEPTED if first == mav.MAV_RESULT_IN_PROGRESS else mav.MAV_MISSION_ERROR
+        return out[1:] + [self._to(client, v.sysid, mav.MAVLink_mission_ack_message(*src, result, m.mission_type))]
+
+    def _mission(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
+        s = self._session(v.vid)
+        before = list(s.missions.items)
+        s.client = client.key
+        out: list[Datagram] = []
+        events = s.missions.receive(m, *src, now_s)
+        for k, ev in enumerate(events):
+            if isinstance(ev, MissionStored):
+                why = self._plan_upload(s, v, ev.items, now_s)
+                if why is not None:
+                    s.missions.items = before
+                    self.stats.missions_refused += 1
+                    out.append(self._to(client, v.sysid, _text(why)))
+                    out.append(self._to(client, v.sysid, mav.MAVLink_mission_ack_message(*src, mav.MAV_MISSION_ERROR)))
+                    return out
+                self.stats.missions_uploaded += 1
+            elif isinstance(ev, MissionCleared):
+                s.nav_seqs, s.marks, s.path_id, s.reached = [], [], None, 0
+            elif isinstance(ev, MissionReply):
+                out.append(self._to(client, v.sysid, ev.message))
+        return out
+
+    def _plan_upload(self, s: Session, v: VesselView, items: tuple[MissionItem, ...], now_s: float) -> str | None:
+        """Give the planner an uploaded mission's waypoints (item 0 is home); the reason if refused."""
+        nav = [it for it in items if it.seq >= 1 and it.command == _NAV and it.frame in _GLOBAL]
+        if not nav:
+            s.nav_seqs, s.marks, s.path_id, s.reached = [], [], None, 0
+            return None
+        wps = np.array([self.fleet.to_local(it.x * 1e-7, it.y * 1e-7) for it in nav])
+        try:
+            self.fleet.command({"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}, now_s)
+        except CommandError as exc:
+            return str(exc)
+        path = self.fleet.path(v.vid)
+        s.nav_seqs, s.marks = [it.seq for it in nav], self.fleet.marks(v.vid, wps)
+        s.path_id, s.reached = (path[0] if path else None), 0
+        return None
+
+    def _progress(self, v: VesselView) -> VesselView:
+        """The view with its mission's item counts, from the uploaded mission and the path's progress."""
+        s = self.sessions.get(v.vid)
+        if s is None or not s.missions.items:
+            return v
+        path = self.fleet.path(v.vid)
+        if path is None or path[0] != s.path_id or not s.marks:
+            return replace(v, mission_total=len(s.missions.items), mission_seq=0)
+        _, index, _, finished = path
+        ahead = [k for k, mark in enumerate(s.marks) if mark > index]
+        k = ahead[0] if ahead and not finished else len(s.marks) - 1
+        return replace(v, mission_total=len(s.missions.items), mission_seq=s.nav_seqs[k],
+                       mission_started=index > 0 or v.mode == int(RoverMode.AUTO), mission_complete=finished)
+
+    def _reached(self, v: VesselView) -> list[int]:
+        """Item seqs newly reached by ``v`` (MISSION_ITEM_REACHED)."""
+        s = self.sessions.get(v.vid)
+        path = self.fleet.path(v.vid)
+        if s is None or path is None or path[0] != s.path_id:
+            return []
+        _, index, _, finished = path
+        out = []
+        while s.reached < len(s.marks) and (finished or (index > 0 and index >= s.marks[s.reached])):
+            out.append(s.nav_seqs[s.reached])
+            s.reached += 1
+        return out
+
+    # ------------------------------------------------------------------ time
+    def _boot_ms(self, now_s: float) -> int:
+        if self._boot_s is None:
+            self._boot_s = now_s
+        return int((now_s - self._boot_s) * 1000)
+
+    def _refresh(self, now_s: float) -> None:
+        self._views = {v.sysid: self._progress(v) for v in self.fleet.views(now_s)}
+
+    def tick(self, now_s: float) -> list[Datagram]:
+        """Telemetry due, mission retries, final acknowledgements."""
+        self._refresh(now_s)
+        out = self._settle(now_s)
+        boot_ms = self._boot_ms(now_s)
+        reached = {v.sysid: self._reached(v) for v in self._views.values()}
+        by_vid = {v.vid: v for v in self._views.values()}
+        for vid, s in self.sessions.items():
+            c, v = self.clients.get(s.client), by_vid.get(vid)
+            for ev in s.missions.tick(now_s):
+                if isinstance(ev, MissionReply) and c is not None and v is not None:
+                    out.append(self._to(c, v.sysid, ev.message))
+        for c in self.clients.values():
+            due = c.streams.due(now_s)
+            for v in self._views.values():
+                for seq in reached[v.sysid]:
+                    out.append(self._to(c, v.sysid, mav.MAVLink_mission_item_reached_message(seq)))
+                for msgid in due:
+                    msg = build(msgid, v, boot_ms)
+                    if msg is not None:
+                        out.append(self._to(c, v.sysid, msg))
+        return out
+
+
+__all__ = ["Client", "Datagram", "Fleet", "ProxyCore", "ProxyStats", "Session"]

@@ -1,0 +1,106 @@
+"""The proxy's I/O shell: one MAVLink endpoint (``udpin``, ``udpout`` or ``tcpin``) on asyncio.
+
+:class:`ProxyEndpoint` opens the link, decides who is a client, and moves bytes between the
+link and the sans-IO :class:`~gcs.proxy.core.ProxyCore`. Who is a client: on ``udpout`` the one
+fixed peer; on ``udpin`` a sender admitted by a :class:`gcs.mavlink_out.PeerTable` (a valid
+MAVLink frame first, at most ``MAX_PEERS``, forgotten after ``SILENCE_S`` of silence: a UDP
+source can be forged, so this bounds the reflection); on ``tcpin`` every connection the link
+holds, each with a stream parser. Times are the GCS clock's (seconds).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Iterable
+
+from ..link.transports import Link, TcpLink, open_link
+from ..mavlink_out import PeerAdmitted, PeerEvicted, PeerTable
+from .core import Datagram, ProxyCore
+
+log = logging.getLogger("oceano.gcs.proxy")
+
+_OUT = "udpout"  # the client key of a udpout endpoint's one peer
+TICK_S = 0.05  # GCS s between the core's ticks (rates are at most 10 Hz)
+
+
+class ProxyEndpoint:
+    """One endpoint of ``core``; call :meth:`tick` from the service loop."""
+
+    def __init__(self, url: str, core: ProxyCore, clock: Callable[[], float]) -> None:
+        self.url = url
+        self.core = core
+        self.clock = clock
+        self.link: Link | None = None
+        self.peers = PeerTable()
+        self._last_tick = -1e9
+
+    @property
+    def scheme(self) -> str:
+        assert self.link is not None
+        return self.link.url.scheme
+
+    async def open(self) -> ProxyEndpoint:
+        self.link = await open_link(self.url, self._on_data)
+        if self.scheme == "udpout":
+            self.core.add_client(_OUT, self.clock())
+        return self
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        assert self.link is not None
+        return self.link.local_address
+
+    def _on_data(self, data: bytes, addr) -> None:
+        now = self.clock()
+        scheme = self.scheme
+        if scheme == "udpout":
+            key = _OUT
+        elif scheme == "udpin":
+            if not isinstance(addr, tuple):
+                return
+            key = addr[:2]
+            for ev in self.peers.receive(key, data, now):
+                if isinstance(ev, PeerAdmitted):
+                    log.info("MAVLink proxy: client %s:%d", *ev.peer)
+                    self.core.add_client(ev.peer, now)
+                elif isinstance(ev, PeerEvicted):
+                    log.info("MAVLink proxy: %s:%d evicted (silent %.1f s) for a newcomer", *ev.peer, ev.silent_s)
+                    self.core.drop(ev.peer)
+        else:  # tcpin / tcp: a byte stream per connection
+            key = tuple(addr) if isinstance(addr, (tuple, list)) else addr
+            if key not in self.core.clients:
+                self.core.add_client(key, now, datagram=False)
+        self._send(self.core.receive(key, data, now))
+
+    def _send(self, out: Iterable[Datagram]) -> None:
+        link = self.link
+        if link is None:
+            return
+        for d in out:
+            link.send(d.data, None if d.client == _OUT else d.client)
+
+    def tick(self, now_s: float) -> None:
+        if now_s - self._last_tick < TICK_S or self.link is None:
+            return
+        self._last_tick = now_s
+        if self.scheme == "udpin":
+            for ev in self.peers.expire(now_s):
+                log.info("MAVLink proxy: %s:%d forgotten (silent %.1f s)", *ev.peer, ev.silent_s)
+                self.core.drop(ev.peer)
+        elif isinstance(self.link, TcpLink):
+            connected = set(map(tuple, self.link.peers))
+            for key in [k for k in self.core.clients if k not in connected]:
+                self.core.drop(key)
+        self._send(self.core.tick(now_s))
+
+    def status(self) -> dict:
+        return {"url": self.url, "clients": len(self.core.clients), **vars(self.core.stats),
+                "peers": {"peers": len(self.peers), **vars(self.peers.stats)}}
+
+    def close(self) -> None:
+        if self.link is not None:
+            self.link.close()
+            self.link = None
+
+
+__all__ = ["ProxyEndpoint"]
