@@ -47,7 +47,9 @@ from .telemetry import VesselView, build
 ACK_TIMEOUT_S = 60.0  # an operated command without the boat's answer this long: FAILED (GCS s)
 FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
 _NAV = mav.MAV_CMD_NAV_WAYPOINT
-_GLOBAL = frozenset({mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+#: Frames of a waypoint the planner takes (MISSION_ITEM_INT carries 1e-7 degrees in any of them).
+_GLOBAL = frozenset({mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                     mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                      mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
 
 
