@@ -16,6 +16,7 @@ import math
 from dialect._generated import oceano as mav
 
 MIN_INTERVAL_S = 0.1  # 10 Hz at most per message and vessel
+_EARLY_S = 1e-3  # a tick this much before the due time counts as on time (sums of intervals round)
 MAX_INTERVAL_S = 3600.0
 
 #: The default intervals (s) before a client asks for anything (HEARTBEAT is always 1 Hz).
@@ -89,7 +90,7 @@ class ClientStreams:
             if iv <= 0:
                 continue
             t = self._next.get(msgid, -math.inf)
-            if now_s >= t:
+            if now_s >= t - _EARLY_S:
                 out.append(msgid)
                 # Keep the cadence, but never owe a burst after a pause.
                 self._next[msgid] = now_s + iv if now_s - t > iv else t + iv

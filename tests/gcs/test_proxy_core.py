@@ -1,0 +1,220 @@
+"""The MAVLink vehicle proxy's sans-IO core with a fake fleet: what a client asks, what it is answered.
+
+The fake stands for the GCS core (its views, its verbs, the boats' radio answers); the real
+thing is exercised end to end by tests/e2e/test_mavproxy_proxy.py and test_mavsdk_proxy.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dialect._generated import oceano as mav
+from dialect.stream import Encoder, Frame, FrameParser
+from gcs.errors import CommandError
+from gcs.proxy import ProxyCore, VesselView
+from gcs.proxy.params import vessel_params
+from gcs.proxy.streams import ClientStreams
+
+
+class FakeFleet:
+    def __init__(self) -> None:
+        self.requests: list[dict] = []
+        self.results: list[tuple[int, int]] = []  # the boat's (command, MAV_RESULT) as the radio brings them
+        self.refuse: str | None = None
+        self.mode = 4
+        self.path_state: tuple[int, int, int, bool] | None = None
+
+    def views(self, now_s):
+        return [VesselView(2, 2, "oceano", self.mode, False, False, 57.0, 9.9, 0.0, lat_deg=57.0001, lon_deg=9.9001,
+                           vx_mps=1.0, sigma_pos_m=0.2)]
+
+    def command(self, request, now_s):
+        if self.refuse:
+            raise CommandError(self.refuse, request["verb"], None)
+        self.requests.append(request)
+        if request["verb"] == "assign":
+            self.path_state = (7, 0, 100, False)
+        return {}
+
+    def radio_mark(self, vid):
+        return len(self.results)
+
+    def radio_result(self, vid, mark, command):
+        return next((r for c, r in self.results[mark:] if c == command), None)
+
+    def path(self, vid):
+        return self.path_state
+
+    def marks(self, vid, waypoints_xy_m):
+        return [30 * (k + 1) for k in range(len(waypoints_xy_m))]
+
+    def to_local(self, lat_deg, lon_deg):
+        return (lon_deg - 9.9) * 60_000.0, (lat_deg - 57.0) * 111_000.0
+
+    def params(self, vid):
+        return vessel_params(2, 2.0, 0.5, 5.0, 1.0)
+
+
+CLIENT = ("127.0.0.1", 14550)
+
+
+def _setup():
+    fleet = FakeFleet()
+    core = ProxyCore(fleet, ack_timeout_s=10.0)
+    core.add_client(CLIENT, 0.0)
+    return fleet, core, Encoder(255, 190)
+
+
+def _msgs(out) -> list:
+    parser = FrameParser(datagram=True)
+    return [e.message for d in out for e in parser.feed(d.data) if isinstance(e, Frame)]
+
+
+def _types(out) -> list[str]:
+    return [m.get_type() for m in _msgs(out)]
+
+
+def test_a_sender_that_was_not_admitted_gets_nothing() -> None:
+    _, core, enc = _setup()
+    assert core.receive(("10.0.0.9", 1), enc.encode(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 0.0) == []
+    assert core.stats.not_a_client == 1
+
+
+def test_default_telemetry_and_rates_set_per_client() -> None:
+    _, core, enc = _setup()
+    first = _types(core.tick(0.0))
+    for t in ("HEARTBEAT", "SYS_STATUS", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "GPS_RAW_INT",
+              "MISSION_CURRENT", "HOME_POSITION", "EXTENDED_SYS_STATE"):
+        assert t in first, t
+    sys_status = next(m for m in _msgs(core.tick(1.0)) if m.get_type() == "SYS_STATUS")
+    fence = mav.MAV_SYS_STATUS_GEOFENCE
+    assert sys_status.onboard_control_sensors_present & fence and sys_status.onboard_control_sensors_health & fence
+    # POSITION stream at 10 Hz (REQUEST_DATA_STREAM), ATTITUDE off (SET_MESSAGE_INTERVAL -1).
+    core.receive(CLIENT, enc.encode(mav.MAVLink_request_data_stream_message(2, 1, mav.MAV_DATA_STREAM_POSITION,
+                                                                            10, 1)), 1.0)
+    out = core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
+        2, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mav.MAVLINK_MSG_ID_ATTITUDE, -1, 0, 0, 0, 0, 0)), 1.0)
+    assert [m.result for m in _msgs(out)] == [mav.MAV_RESULT_ACCEPTED]
+    seen = [t for k in range(10) for t in _types(core.tick(1.01 + k * 0.1))]
+    assert seen.count("GLOBAL_POSITION_INT") == 10 and seen.count("ATTITUDE") == 0
+
+
+def test_rates_are_bounded() -> None:
+    s = ClientStreams()
+    assert s.set_interval(mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 1.0) == mav.MAV_RESULT_ACCEPTED
+    assert s.interval_s(mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) == 0.1  # 1 µs asked, 10 Hz given
+    assert s.set_interval(999_999, 1e6) == mav.MAV_RESULT_UNSUPPORTED
+
+
+def test_timesync_ping_ftp_and_the_home_position_are_answered_at_once() -> None:
+    _, core, enc = _setup()
+    core.tick(0.0)
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_timesync_message(0, 12345)), 1.0))
+    assert [(m.get_type(), m.ts1) for m in out] == [("TIMESYNC", 12345)] and out[0].tc1 > 0
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_ping_message(99, 4, 0, 0)), 1.0))
+    assert [(m.seq, m.target_system, m.target_component) for m in out] == [(4, 255, 190)]
+    req = [0] * 251
+    req[0:2], req[3] = [5, 0], 14  # seq 5, OpenFileRO
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_file_transfer_protocol_message(0, 2, 1, req)), 1.0))
+    assert out[0].payload[3] == 129 and out[0].payload[5] == 14 and out[0].payload[0] == 6  # NAK of seq 5
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
+        2, 1, mav.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)), 1.0))
+    assert _types_of(out) == ["COMMAND_ACK", "HOME_POSITION"] and out[1].latitude == 570_000_000
+
+
+def _types_of(msgs) -> list[str]:
+    return [m.get_type() for m in msgs]
+
+
+def test_a_mode_is_in_progress_until_the_boat_answers() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0)
+    hold = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0))
+    out = _msgs(core.receive(CLIENT, hold, 1.0))
+    assert [m.result for m in out] == [mav.MAV_RESULT_IN_PROGRESS]
+    assert fleet.requests == [{"verb": "mode", "vessel": 2, "mode": "HOLD"}]
+    assert [m for m in _msgs(core.tick(1.5)) if m.get_type() == "COMMAND_ACK"] == []
+    out = _msgs(core.receive(CLIENT, hold, 1.6))  # the client's retry: still in flight, not run again
+    assert [m.result for m in out] == [mav.MAV_RESULT_IN_PROGRESS] and len(fleet.requests) == 1
+    fleet.results.append((mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_ACCEPTED))
+    acks = [m for m in _msgs(core.tick(2.0)) if m.get_type() == "COMMAND_ACK"]
+    assert [(a.command, a.result) for a in acks] == [(mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_ACCEPTED)]
+
+
+def test_unanswered_commands_fail_and_refused_verbs_are_denied() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0)
+    arm = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    core.receive(CLIENT, arm, 1.0)
+    fleet.results.append((mav.MAV_CMD_COMPONENT_ARM_DISARM, -1))  # the uplink's retries spent
+    acks = [m for m in _msgs(core.tick(2.0)) if m.get_type() == "COMMAND_ACK"]
+    assert [a.result for a in acks] == [mav.MAV_RESULT_FAILED] and core.stats.commands_failed == 1
+    fleet.refuse = "vessel 2 is not known"
+    out = _msgs(core.receive(CLIENT, arm, 3.0))
+    assert _types_of(out) == ["COMMAND_ACK", "STATUSTEXT"] and out[0].result == mav.MAV_RESULT_DENIED
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
+        2, 1, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 3, 0, 0, 0, 0, 0)), 3.0))
+    assert out[0].result == mav.MAV_RESULT_UNSUPPORTED
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
+        2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 0, 0, 0, 0, 0, 0)), 3.0))  # MANUAL: not a mode the GCS flies
+    assert out[0].result == mav.MAV_RESULT_DENIED
+
+
+def test_a_reposition_is_a_goto_verb_in_the_local_frame() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0)
+    core.receive(CLIENT, enc.encode(mav.MAVLink_command_int_message(
+        2, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0,
+        570_001_000, 99_001_000, 0)), 1.0)
+    (req,) = fleet.requests
+    assert req["verb"] == "goto" and np.allclose(req["point"], [6.0, 11.1], atol=0.01)
+
+
+def test_parameters_complete_at_once_and_a_read_only_set_is_refused() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0)
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_param_request_list_message(2, 1)), 1.0))
+    assert [m.param_index for m in out] == list(range(7)) and {m.param_count for m in out} == {7}
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_param_set_message(
+        2, 1, b"WP_SPEED", 9.0, mav.MAV_PARAM_TYPE_REAL32)), 1.0))
+    assert _types_of(out) == ["STATUSTEXT", "PARAM_VALUE"] and out[1].param_value == 2.0
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_param_set_message(
+        2, 1, b"OCN_RATE_HZ", 2.0, mav.MAV_PARAM_TYPE_REAL32)), 1.0))
+    assert fleet.requests == [{"verb": "set_rates", "rate_hz": 2.0}] and core.stats.params_refused == 1
+
+
+def _upload(core, enc, items, t0: float) -> list:
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_mission_count_message(2, 1, len(items), 0)), t0))
+    for k, (lat, lon) in enumerate(items):
+        out += _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_mission_item_int_message(
+            2, 1, k, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, 16, 0, 1, 0, 0, 0, 0, lat, lon, 0, 0)), t0 + 0.1 * k))
+    return out
+
+
+def test_an_uploaded_mission_is_planned_listed_and_followed() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0)
+    items = [(570_000_000, 99_000_000), (570_001_000, 99_001_000), (570_002_000, 99_001_000)]
+    out = _upload(core, enc, items, 1.0)
+    assert out[-1].get_type() == "MISSION_ACK" and out[-1].type == mav.MAV_MISSION_ACCEPTED
+    (req,) = fleet.requests  # item 0 is home: the planner gets items 1 and 2
+    assert req["verb"] == "assign" and np.allclose(req["waypoints"], [[6.0, 11.1], [6.0, 22.2]], atol=0.01)
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_mission_request_list_message(2, 1, 0)), 2.0))
+    assert out[0].count == 3
+    got = [_msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_mission_request_int_message(2, 1, k, 0)), 2.0))[0]
+           for k in range(3)]
+    assert [(m.x, m.y) for m in got] == items
+    fleet.path_state = (7, 35, 100, False)  # past the first waypoint's mark (30)
+    msgs = _msgs(core.tick(3.0))
+    assert [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"] == [1]
+    assert [m.seq for m in msgs if m.get_type() == "MISSION_CURRENT"] == [2]
+
+
+def test_a_mission_the_planner_refuses_is_an_error_and_the_old_one_stays() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0)
+    fleet.refuse = "vessel 2: mission cannot be flown"
+    out = _upload(core, enc, [(570_000_000, 99_000_000), (570_001_000, 99_001_000)], 1.0)
+    assert out[-1].type == mav.MAV_MISSION_ERROR and core.stats.missions_refused == 1
+    out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_mission_request_list_message(2, 1, 0)), 2.0))
+    assert out[0].count == 0
