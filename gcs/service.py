@@ -173,7 +173,9 @@ class GcsService:
             from .proxy.shell import ProxyEndpoint
 
             fleet = CoreFleet(self.core, self._execute, network=self.config.mavlink_out_network)
-            self._proxy = await ProxyEndpoint(self.config.mavlink_out_url, ProxyCore(fleet), self.clock).open()
+            # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
+            self._proxy = await ProxyEndpoint(self.config.mavlink_out_url, ProxyCore(fleet), self.clock,
+                                              peer_clock=lambda: self.clock() / self.time_scale).open()
             log.info("MAVLink out (vehicle proxy): %s", self.config.mavlink_out_url)
         if self.bus is not None:
             from .bus import asyncio_handler

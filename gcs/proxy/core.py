@@ -15,9 +15,10 @@ TIMESYNC, PING, PROTOCOL_VERSION, MAVFTP (a prompt NAK: not supported), fence an
 (empty) are answered by the GCS from what it knows. Commands that change a vessel
 (:mod:`gcs.proxy.commands`) become operator verbs run through the fleet (the same validated path
 as the Zenoh ``command`` queryable): a refused verb is DENIED at once, an accepted one is
-acknowledged IN_PROGRESS and then with the boat's own COMMAND_ACK as the radio brought it
+answered with the boat's own COMMAND_ACK as the radio brought it
 back, or FAILED after the uplink's retries or ``ack_timeout_s``; a stock boat's is ACCEPTED once
-its reported mode/arming shows the change. An uploaded mission becomes waypoints for the
+its reported mode/arming shows the change. A client that sends the command again before the
+answer (the command protocol's retry) is told IN_PROGRESS, so it waits instead of retrying. An uploaded mission becomes waypoints for the
 planner (verb ``assign``): the GCS plans the Euler-spiral path and uplinks it in windows;
 MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it.
 """
@@ -287,7 +288,10 @@ class ProxyCore:
                                            self._to(client, v.sysid, _text(str(exc)))]
         self.pending.append(Pending(client.key, v.vid, v.sysid, answers, src, t, v.kind == "oceano", mark,
                                     now_s + self.ack_timeout_s))
-        return mav.MAV_RESULT_IN_PROGRESS, [self._ack(client, v, answers, mav.MAV_RESULT_IN_PROGRESS, src)]
+        # No answer yet: the first COMMAND_ACK a client gets is the boat's (or IN_PROGRESS if it
+        # retries first, above). MAVSDK 4.1's mission plugin takes an IN_PROGRESS as the end of
+        # the call ("BUSY") and then crashes on the real answer, so it is not sent unasked.
+        return mav.MAV_RESULT_IN_PROGRESS, []
 
     def _settle(self, now_s: float) -> list[Datagram]:
         """Final COMMAND_ACKs of the operated commands whose outcome is known."""
@@ -366,7 +370,8 @@ class ProxyCore:
         # ArduPilot answers a guided item with a MISSION_ACK, not a COMMAND_ACK: the pending
         # command's final COMMAND_ACK still follows (clients ignore one they did not ask for).
         result = mav.MAV_MISSION_ACCEPTED if first == mav.MAV_RESULT_IN_PROGRESS else mav.MAV_MISSION_ERROR
-        return out[1:] + [self._to(client, v.sysid, mav.MAVLink_mission_ack_message(*src, result, m.mission_type))]
+        notes = out if first == mav.MAV_RESULT_IN_PROGRESS else out[1:]  # a refusal's STATUSTEXT, not its ack
+        return notes + [self._to(client, v.sysid, mav.MAVLink_mission_ack_message(*src, result, m.mission_type))]
 
     def _mission(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
         s = self._session(v.vid)

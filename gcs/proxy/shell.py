@@ -5,12 +5,14 @@ link and the sans-IO :class:`~gcs.proxy.core.ProxyCore`. Who is a client: on ``u
 fixed peer; on ``udpin`` a sender admitted by a :class:`gcs.mavlink_out.PeerTable` (a valid
 MAVLink frame first, at most ``MAX_PEERS``, forgotten after ``SILENCE_S`` of silence: a UDP
 source can be forged, so this bounds the reflection); on ``tcpin`` every connection the link
-holds, each with a stream parser. Times are the GCS clock's (seconds).
+holds, each with a stream parser. Times are the GCS clock's (seconds), but for a client's
+silence: ground stations beat at 1 Hz of wall time, so that is judged on ``peer_clock``.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable, Iterable
 
 from ..link.transports import Link, TcpLink, open_link
@@ -26,10 +28,12 @@ TICK_S = 0.05  # GCS s between the core's ticks (rates are at most 10 Hz)
 class ProxyEndpoint:
     """One endpoint of ``core``; call :meth:`tick` from the service loop."""
 
-    def __init__(self, url: str, core: ProxyCore, clock: Callable[[], float]) -> None:
+    def __init__(self, url: str, core: ProxyCore, clock: Callable[[], float],
+                 peer_clock: Callable[[], float] = time.monotonic) -> None:
         self.url = url
         self.core = core
         self.clock = clock
+        self.peer_clock = peer_clock  # clients beat in wall time, whatever the GCS's time scale
         self.link: Link | None = None
         self.peers = PeerTable()
         self._last_tick = -1e9
@@ -59,7 +63,7 @@ class ProxyEndpoint:
             if not isinstance(addr, tuple):
                 return
             key = addr[:2]
-            for ev in self.peers.receive(key, data, now):
+            for ev in self.peers.receive(key, data, self.peer_clock()):
                 if isinstance(ev, PeerAdmitted):
                     log.info("MAVLink proxy: client %s:%d", *ev.peer)
                     self.core.add_client(ev.peer, now)
@@ -84,7 +88,7 @@ class ProxyEndpoint:
             return
         self._last_tick = now_s
         if self.scheme == "udpin":
-            for ev in self.peers.expire(now_s):
+            for ev in self.peers.expire(self.peer_clock()):
                 log.info("MAVLink proxy: %s:%d forgotten (silent %.1f s)", *ev.peer, ev.silent_s)
                 self.core.drop(ev.peer)
         elif isinstance(self.link, TcpLink):

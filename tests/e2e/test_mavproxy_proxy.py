@@ -76,7 +76,6 @@ def session(tmp_path_factory):
             mp.send(f"wp load {out / 'mission.txt'}")
             mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
             mp.send("mode AUTO")
-            mp.expect(r"DO_SET_MODE: IN_PROGRESS")
             mp.expect(r"DO_SET_MODE: ACCEPTED")
             mp.send("arm throttle")
             mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED")
@@ -85,13 +84,12 @@ def session(tmp_path_factory):
                                           and p["mission"]["finished"])
             mp.send("wp list")
             mp.expect(r"Saved 4 waypoints")
+            steps["before_hold"] = len(mp.lines)
             mp.send("mode HOLD")
-            mp.expect(r"DO_SET_MODE: IN_PROGRESS")
             mp.expect(r"DO_SET_MODE: ACCEPTED")
             steps["held"] = _wait_for(out, lambda p: p["mode"] == "HOLD")
             lat, lon = to_geodetic(np.array([GOAL_M[0]]), np.array([GOAL_M[1]]), ORIGIN)
             mp.send(f"guided {float(lat[0]):.7f} {float(lon[0]):.7f} 0")
-            mp.expect(r"DO_REPOSITION: IN_PROGRESS")
             mp.expect(r"DO_REPOSITION: ACCEPTED")
             steps["goal"] = _wait_for(out, lambda p: p.get("mission", {}).get("path_id", 0) >= 2
                                       and p["mission"]["finished"] and p["speed_mps"] < 0.3)
@@ -136,15 +134,15 @@ def test_wp_list_returns_the_files_waypoints(session) -> None:
 
 
 def test_mode_hold_is_acked_after_the_boat_confirmed_it(session) -> None:
-    text = session["text"]
-    last = text.rindex("DO_SET_MODE: IN_PROGRESS")  # the HOLD's first answer: the radio carries it
-    assert "DO_SET_MODE: ACCEPTED" in text[last:]
+    after = session["text"].splitlines()[session["before_hold"]:]
+    acks = [line for line in after if "DO_SET_MODE" in line]
+    assert acks and "ACCEPTED" in acks[0]  # the first answer MAVProxy had was the boat's
     # The boat's own COMMAND_ACK (DO_SET_MODE, ACCEPTED) came back over the radio: it is in the tlog.
     parser = FrameParser(datagram=True)
     frames = [e for _, raw in read_tlog(session["tlog"]) for e in parser.feed(raw) if isinstance(e, Frame)]
-    acks = [f.message for f in frames if f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and f.sysid == 2
+    boat = [f.message for f in frames if f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and f.sysid == 2
             and f.message.command == mav.MAV_CMD_DO_SET_MODE]
-    assert sum(m.result == mav.MAV_RESULT_ACCEPTED for m in acks) >= 2  # AUTO, then HOLD
+    assert sum(m.result == mav.MAV_RESULT_ACCEPTED for m in boat) >= 2  # AUTO, then HOLD
     assert session["held"]["mode"] == "HOLD"
 
 

@@ -126,12 +126,11 @@ def _types_of(msgs) -> list[str]:
     return [m.get_type() for m in msgs]
 
 
-def test_a_mode_is_in_progress_until_the_boat_answers() -> None:
+def test_a_mode_is_answered_by_the_boat_and_in_progress_to_a_retry() -> None:
     fleet, core, enc = _setup()
     core.tick(0.0)
     hold = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0))
-    out = _msgs(core.receive(CLIENT, hold, 1.0))
-    assert [m.result for m in out] == [mav.MAV_RESULT_IN_PROGRESS]
+    assert _msgs(core.receive(CLIENT, hold, 1.0)) == []  # the first answer is to be the boat's
     assert fleet.requests == [{"verb": "mode", "vessel": 2, "mode": "HOLD"}]
     assert [m for m in _msgs(core.tick(1.5)) if m.get_type() == "COMMAND_ACK"] == []
     out = _msgs(core.receive(CLIENT, hold, 1.6))  # the client's retry: still in flight, not run again
