@@ -82,3 +82,18 @@ def mavlink_listener() -> Iterator[tuple[int, dict]]:
         stop.set()
         reader.join()
         sock.close()
+
+
+async def first_value(agen, predicate=lambda v: True, timeout_s: float = 20.0):
+    """The first value of an async generator (a MAVSDK subscription) that ``predicate`` takes,
+    within ``timeout_s`` (asyncio.TimeoutError otherwise); the generator is closed after."""
+    import asyncio
+
+    async def pick():
+        async for value in agen:
+            if predicate(value):
+                return value
+    try:
+        return await asyncio.wait_for(pick(), timeout_s)
+    finally:
+        await agen.aclose()

@@ -16,6 +16,7 @@ import pytest
 
 from planner import GeoOrigin, to_geodetic
 from tests.e2e.proxy_fleet import proxy_fleet
+from tests.procs import first_value
 
 pytestmark = pytest.mark.e2e
 
@@ -27,17 +28,6 @@ GOAL_M = (30.0, -40.0)
 def _latlon(x_m: float, y_m: float) -> tuple[float, float]:
     lat, lon = to_geodetic(np.array([x_m]), np.array([y_m]), ORIGIN)
     return float(lat[0]), float(lon[0])
-
-
-async def _first(agen, predicate=lambda v: True, timeout_s: float = 20.0):
-    async def pick():
-        async for value in agen:
-            if predicate(value):
-                return value
-    try:
-        return await asyncio.wait_for(pick(), timeout_s)
-    finally:
-        await agen.aclose()
 
 
 async def _system(sdk, sysid: int, keep: list, timeout_s: float = 20.0):
@@ -72,9 +62,9 @@ async def _drive(url: str, out_dir) -> dict:
         keep: list = []
         system = await _system(sdk, 2, keep)
         telemetry = TelemetryAsync(system)
-        out["gps"] = await _first(telemetry.subscribe_gps_info())
-        out["home"] = await _first(telemetry.subscribe_home())
-        out["battery"] = await _first(telemetry.subscribe_battery())
+        out["gps"] = await first_value(telemetry.subscribe_gps_info())
+        out["home"] = await first_value(telemetry.subscribe_home())
+        out["battery"] = await first_value(telemetry.subscribe_battery())
 
         items = []
         for seq, (x, y) in enumerate([(0.0, 0.0)] + LEGS_M):  # item 0: home (ArduPilot's convention)
@@ -88,7 +78,7 @@ async def _drive(url: str, out_dir) -> dict:
         action = ActionAsync(system)
         await action.arm()
         await mission.start_mission()
-        out["progress"] = await _first(mission.subscribe_mission_progress(),
+        out["progress"] = await first_value(mission.subscribe_mission_progress(),
                                        lambda p: p.total > 0 and p.current >= p.total, timeout_s=60.0)
         out["finished"] = _states(out_dir)[-1]["mission"]  # MAVSDK heard the last item reached
         await action.hold()  # answered after the boat's COMMAND_ACK; its heartbeat then says HOLD

@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from tests.procs import free_udp_port, sim_process
+from tests.procs import first_value, free_udp_port, sim_process
 
 
 ORIGIN = (57.0525, 9.9270)
@@ -24,17 +24,6 @@ def _offset(north_m: float, east_m: float) -> tuple[int, int]:
     lat = ORIGIN[0] + north_m / 111_320.0
     lon = ORIGIN[1] + east_m / (111_320.0 * math.cos(math.radians(ORIGIN[0])))
     return int(round(lat * 1e7)), int(round(lon * 1e7))
-
-
-async def _first(agen, predicate=lambda v: True, timeout_s: float = 20.0):
-    async def pick():
-        async for value in agen:
-            if predicate(value):
-                return value
-    try:
-        return await asyncio.wait_for(pick(), timeout_s)
-    finally:
-        await agen.aclose()
 
 
 async def _drive(port: int) -> dict:
@@ -54,12 +43,12 @@ async def _drive(port: int) -> dict:
         out["autopilot"] = await system.autopilot_type()
         out["sysid"] = await system.get_system_id()
         direct = MavlinkDirectAsync(system)
-        hb = await _first(direct.subscribe_message("HEARTBEAT"), lambda m: m.system_id == 1)
+        hb = await first_value(direct.subscribe_message("HEARTBEAT"), lambda m: m.system_id == 1)
         out["heartbeat"] = json.loads(hb.fields_json)
         telemetry = TelemetryAsync(system)
-        position = await _first(telemetry.subscribe_position(), lambda p: abs(p.latitude_deg) > 1.0)
+        position = await first_value(telemetry.subscribe_position(), lambda p: abs(p.latitude_deg) > 1.0)
         out["position"] = (position.latitude_deg, position.longitude_deg)
-        heading = await _first(telemetry.subscribe_heading())
+        heading = await first_value(telemetry.subscribe_heading())
         out["heading_deg"] = heading.heading_deg
 
         # ArduPilot convention: item 0 is home; items 1..4 are the waypoints, 40-50 m apart.
@@ -87,9 +76,9 @@ async def _drive(port: int) -> dict:
         try:
             action = ActionAsync(system)
             await action.arm()
-            out["armed"] = await _first(telemetry.subscribe_armed(), lambda a: a)
+            out["armed"] = await first_value(telemetry.subscribe_armed(), lambda a: a)
             await mission.start_mission()
-            progress = await _first(mission.subscribe_mission_progress(),
+            progress = await first_value(mission.subscribe_mission_progress(),
                                     lambda p: p.total > 0 and p.current >= p.total, timeout_s=60.0)
             out["progress"] = (progress.current, progress.total)
             deadline = time.monotonic() + 10.0
