@@ -291,6 +291,8 @@ class GcsService:
                 link = self.links.get(a.link)
                 if link is not None:
                     link.send(a.data, a.addr)
+                    if self._tlog is not None:  # both directions, as MAVProxy's tlogs
+                        self._tlog.write_frames(self.wall(), a.data)
             elif isinstance(a, Publish):
                 self._publish(a)
             elif isinstance(a, Alive):

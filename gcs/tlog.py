@@ -1,7 +1,9 @@
 """Telemetry logs in the format pymavlink and MAVProxy read (``.tlog``).
 
 Each record is an 8-byte big-endian timestamp in microseconds since the Unix epoch followed by
-the raw MAVLink frame. The GCS writes every frame it receives before processing it, unbuffered,
+the raw MAVLink frame. Both directions are logged, as MAVProxy's tlogs hold them: every frame the
+GCS sends on its links (beacon, uplink; :meth:`TlogWriter.write_frames`) when it is sent, and
+every frame it receives before processing it, unbuffered,
 so a process killed mid-run leaves every frame it had received in the file (the kernel keeps
 what was written), and a replay sees exactly what the service saw.
 
@@ -129,6 +131,18 @@ class TlogWriter:
             self._dropped_in_outage = 0
         self._delay_s = self._retry_first_s
         return True
+
+    def write_frames(self, t_unix_s: float, data: bytes) -> int:
+        """Write each whole MAVLink frame of ``data`` (a datagram the GCS sent) as a record;
+        returns how many were written. Bytes that are not a frame are not logged."""
+        at, written = 0, 0
+        while at < len(data):
+            n = _frame_length(data, at)
+            if n is None or n < 0 or at + n > len(data):
+                break
+            written += bool(self.write(t_unix_s, data[at:at + n]))
+            at += n
+        return written
 
     def _drop(self) -> None:
         self.frames_dropped += 1

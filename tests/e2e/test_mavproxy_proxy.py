@@ -143,6 +143,9 @@ def test_mode_hold_is_acked_after_the_boat_confirmed_it(session) -> None:
     boat = [f.message for f in frames if f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and f.sysid == 2
             and f.message.command == mav.MAV_CMD_DO_SET_MODE]
     assert sum(m.result == mav.MAV_RESULT_ACCEPTED for m in boat) >= 2  # AUTO, then HOLD
+    # The tlog holds both directions: the GCS's own mode command to the boat is there too.
+    sent = [f.message for f in frames if f.sysid == 255 and f.msgid == mav.MAVLINK_MSG_ID_COMMAND_LONG]
+    assert any(m.command == mav.MAV_CMD_DO_SET_MODE and m.param2 == 4 and m.target_system == 2 for m in sent)
     assert session["held"]["mode"] == "HOLD"
 
 
