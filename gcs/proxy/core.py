@@ -34,6 +34,7 @@ import numpy as np
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.services import ftp_nak
 from dialect.stream import Encoder, Frame, FrameParser
 from simulator.vehicle.missions import MISSION_MESSAGES, MissionCleared, MissionItem, MissionServer, MissionStored
 from simulator.vehicle.missions import Reply as MissionReply
@@ -46,7 +47,6 @@ from .streams import ClientStreams
 from .telemetry import VesselView, build
 
 ACK_TIMEOUT_S = 60.0  # an operated command without the boat's answer this long: FAILED (GCS s)
-FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
 _NAV = mav.MAV_CMD_NAV_WAYPOINT
 #: Frames of a waypoint the planner takes (MISSION_ITEM_INT carries 1e-7 degrees in any of them).
 _GLOBAL = frozenset({mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
@@ -212,7 +212,7 @@ class ProxyCore:
         if msgid == mav.MAVLINK_MSG_ID_TIMESYNC:
             if m.tc1 != 0:
                 return []  # an answer, not a request
-            return [self._to(client, v.sysid, mav.MAVLink_timesync_message(int(now_s * 1e9), m.ts1))
+            return [self._to(client, v.sysid, mav.MAVLink_timesync_message(max(1, int(now_s * 1e9)), m.ts1))
                     for v in self._views.values()]
         if msgid == mav.MAVLINK_MSG_ID_PING:
             if m.target_system != 0:
@@ -349,12 +349,7 @@ class ProxyCore:
 
     def _ftp_nak(self, client: Client, v: VesselView, m, src: tuple[int, int]) -> Datagram:
         self.stats.ftp_naks += 1
-        req = bytes(m.payload)
-        seq = (int.from_bytes(req[0:2], "little") + 1) & 0xFFFF
-        payload = seq.to_bytes(2, "little") + bytes([req[2], FTP_NAK, 1, req[3], 0, 0]) + bytes(4) + bytes(
-            [FTP_ERR_UNKNOWN_COMMAND])
-        payload += bytes(251 - len(payload))
-        return self._to(client, v.sysid, mav.MAVLink_file_transfer_protocol_message(0, *src, list(payload)))
+        return self._to(client, v.sysid, ftp_nak(m.payload, *src))
 
     # ------------------------------------------------------------------ missions
     def _session(self, vid: int) -> Session:

@@ -3,8 +3,8 @@
 Each client of the proxy has its own :class:`ClientStreams`: the interval of every periodic
 message (s; 0 = off), changed per message by MAV_CMD_SET_MESSAGE_INTERVAL (interval µs;
 -1 off, 0 back to the default) and per ArduPilot stream group by REQUEST_DATA_STREAM
-(:data:`STREAM_GROUPS`, ArduPilot's ``GCS_MAVLINK::STREAM_*`` membership for the messages the
-proxy has). Rates are bounded (:data:`MIN_INTERVAL_S`): a client cannot make the GCS send
+(:data:`dialect.services.STREAM_GROUPS`, ArduPilot's ``GCS_MAVLINK::STREAM_*`` membership).
+Rates are bounded (:data:`MIN_INTERVAL_S`): a client cannot make the GCS send
 more than 10 messages a second of each kind per vessel. :meth:`ClientStreams.due` takes the
 time and returns what is due; nothing here reads a clock or touches a socket.
 """
@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 from dialect._generated import oceano as mav
+from dialect.services import STREAM_GROUPS
 
 MIN_INTERVAL_S = 0.1  # 10 Hz at most per message and vessel
 _EARLY_S = 1e-3  # a tick this much before the due time counts as on time (sums of intervals round)
@@ -31,17 +32,6 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     mav.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
 }
-
-#: REQUEST_DATA_STREAM stream id -> the messages of that group the proxy can send.
-STREAM_GROUPS: dict[int, tuple[int, ...]] = {
-    mav.MAV_DATA_STREAM_EXTENDED_STATUS: (mav.MAVLINK_MSG_ID_SYS_STATUS, mav.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                          mav.MAVLINK_MSG_ID_MISSION_CURRENT),
-    mav.MAV_DATA_STREAM_POSITION: (mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,),
-    mav.MAV_DATA_STREAM_EXTRA1: (mav.MAVLINK_MSG_ID_ATTITUDE,),
-    mav.MAV_DATA_STREAM_EXTRA2: (mav.MAVLINK_MSG_ID_VFR_HUD,),
-    mav.MAV_DATA_STREAM_EXTRA3: (mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
-}
-STREAM_GROUPS[mav.MAV_DATA_STREAM_ALL] = tuple(m for g in STREAM_GROUPS.values() for m in g)
 
 #: Messages SET_MESSAGE_INTERVAL may stream (HEARTBEAT too: its rate stays the client's choice).
 STREAMABLE = frozenset(DEFAULT_INTERVALS_S)
@@ -73,6 +63,8 @@ class ClientStreams:
         if group is None:
             return False
         for msgid in group:
+            if msgid not in STREAMABLE:
+                continue
             if not start or rate_hz <= 0:
                 self.intervals_s[msgid] = 0.0 if not start else DEFAULT_INTERVALS_S[msgid]
             else:
@@ -97,4 +89,4 @@ class ClientStreams:
         return out
 
 
-__all__ = ["ClientStreams", "DEFAULT_INTERVALS_S", "MIN_INTERVAL_S", "STREAMABLE", "STREAM_GROUPS"]
+__all__ = ["ClientStreams", "DEFAULT_INTERVALS_S", "MIN_INTERVAL_S", "STREAMABLE"]

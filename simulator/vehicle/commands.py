@@ -1,8 +1,11 @@
 """The standard MAVLink requests a ground station makes of the boat, and their answers.
 
 :class:`Commands` dispatches COMMAND_LONG and COMMAND_INT (arming, Rover modes, mission start
-and current item, RTL, home, REQUEST_MESSAGE, autopilot capabilities, message intervals),
-SET_MODE, the parameter protocol and SET_GPS_GLOBAL_ORIGIN. Every command is answered with a
+and current item, RTL, home (GET_HOME_POSITION and DO_SET_HOME), REQUEST_MESSAGE, autopilot
+capabilities, message intervals, DO_CHANGE_SPEED, DO_REPOSITION: a guided goto), SET_MODE, the
+parameter protocol, SET_GPS_GLOBAL_ORIGIN, REQUEST_DATA_STREAM (ArduPilot's stream groups),
+SET_POSITION_TARGET_GLOBAL_INT (in GUIDED), TIMESYNC, PING and MAVFTP (a prompt NAK: no files
+are served). Every command is answered with a
 COMMAND_ACK to its sender, ``MAV_RESULT_UNSUPPORTED`` for one the boat does not implement
 (clients retry and wait on silence), followed by the message it asked for, if any.
 :class:`Parameters` holds a handful of ArduPilot parameters; the ones that mean something here
@@ -15,12 +18,13 @@ from dataclasses import dataclass, replace
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.services import STREAM_GROUPS, ftp_nak
 from dialect.stream import Frame
 from planner import GeoOrigin
 from simulator.guidance import PathFollower
 from simulator.vehicle.helm import Helm
 from simulator.vehicle.state import ReportedFrame, Whereabouts
-from simulator.vehicle.telemetry import REQUESTABLE, Telemetry
+from simulator.vehicle.telemetry import REQUESTABLE, STANDARD_STREAMS, Telemetry
 from simulator.vehicle.transmitter import Transmitter
 
 
@@ -75,6 +79,10 @@ class Parameters:
             self.helm.limits = lim.replace(speed_mps=speed, min_speed_mps=min(lim.min_speed_mps, speed))
 
 
+#: SET_POSITION_TARGET_GLOBAL_INT type_mask bits that say the position is not given.
+_POSITION_IGNORED = 0b111
+
+
 def _param_name(m) -> str:
     name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
     return name.rstrip("\0")
@@ -84,7 +92,9 @@ def _param_name(m) -> str:
 COMMAND_MESSAGES = frozenset({
     mav.MAVLINK_MSG_ID_COMMAND_LONG, mav.MAVLINK_MSG_ID_COMMAND_INT, mav.MAVLINK_MSG_ID_SET_MODE,
     mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ, mav.MAVLINK_MSG_ID_PARAM_SET,
-    mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN})
+    mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN, mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM, mav.MAVLINK_MSG_ID_TIMESYNC,
+    mav.MAVLINK_MSG_ID_PING, mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
+    mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT})
 
 
 class Commands:
@@ -141,6 +151,23 @@ class Commands:
             if name in self.params.params:
                 self.params.set(name, float(m.param_value))
                 self.tx.queue(self.params.value_message(name), ack=True)
+        elif msgid == mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM:
+            for stream_msgid in STREAM_GROUPS.get(m.req_stream_id, ()):
+                if stream_msgid in STANDARD_STREAMS:
+                    on = m.start_stop and m.req_message_rate > 0
+                    self.telemetry.set_interval(stream_msgid, 1e6 / m.req_message_rate if on else -1)
+        elif msgid == mav.MAVLINK_MSG_ID_TIMESYNC:
+            if m.tc1 == 0:  # a request (an answer has tc1 set)
+                self.tx.queue(mav.MAVLink_timesync_message(max(1, int(now_s * 1e9)), m.ts1), ack=True)
+        elif msgid == mav.MAVLINK_MSG_ID_PING:
+            if m.target_system == 0:
+                self.tx.queue(mav.MAVLink_ping_message(m.time_usec, m.seq, ev.sysid, ev.compid), ack=True)
+        elif msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
+            self.tx.queue(ftp_nak(m.payload, ev.sysid, ev.compid), ack=True)
+        elif msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
+            # A position target is taken in GUIDED only (ArduPilot ignores it in the other modes).
+            if self.helm.mode == RoverMode.GUIDED and not m.type_mask & _POSITION_IGNORED:
+                self.helm.goto(m.lat_int * 1e-7, m.lon_int * 1e-7)
         elif msgid == mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN:
             self.frame.set_origin(GeoOrigin(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3), from_gcs=True)
             self.tx.queue(self.telemetry.message(mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, now_s), ack=True)
@@ -179,6 +206,17 @@ class Commands:
             follow_up = mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION
         elif command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self.telemetry.set_interval(int(p[0]), p[1])
+        elif command == mav.MAV_CMD_GET_HOME_POSITION:
+            follow_up = mav.MAVLINK_MSG_ID_HOME_POSITION
+        elif command == mav.MAV_CMD_DO_CHANGE_SPEED:
+            # param2: the speed (m/s); -1 (or any value <= 0) leaves it as it is, as ArduPilot does.
+            if p[1] > 0:
+                for name in ("CRUISE_SPEED", "WP_SPEED"):
+                    self.params.set(name, float(p[1]))
+        elif command == mav.MAV_CMD_DO_REPOSITION:
+            lat, lon = (p[4] * 1e-7, p[5] * 1e-7) if is_int else (p[4], p[5])
+            ok = -90 <= lat <= 90 and -180 <= lon <= 180 and self.helm.goto(lat, lon)
+            result = mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED
         else:
             result = mav.MAV_RESULT_UNSUPPORTED
             self.stats["unsupported_commands"] += 1

@@ -71,6 +71,9 @@ from simulator.vehicle.transmitter import LinkSchedule, Transmitter
 from simulator.vehicle.uplink import UPLINK_MESSAGES, OceanoUplink
 
 
+_ITEMS = frozenset({mav.MAVLINK_MSG_ID_MISSION_ITEM, mav.MAVLINK_MSG_ID_MISSION_ITEM_INT})
+
+
 class VehicleStats(Mapping):
     """The counters of the core and its parts, read live as one mapping (``stats["frames_in"]``)."""
 
@@ -437,6 +440,11 @@ class VehicleCore:
                 self.schedule.beacon(now_s)
         elif msgid in COMMAND_MESSAGES:
             self.commands.handle(ev, now_s)
+        elif msgid in _ITEMS and m.current == 2:  # a guided goto (MAVProxy's and MAVSDK's older way)
+            item = MissionItem.from_mavlink(m)
+            ok = item.refusal() is None and self.helm.goto(item.x * 1e-7, item.y * 1e-7)
+            result = mav.MAV_MISSION_ACCEPTED if ok else mav.MAV_MISSION_ERROR
+            self.tx.queue(mav.MAVLink_mission_ack_message(ev.sysid, ev.compid, result, m.mission_type), ack=True)
         elif msgid in MISSION_MESSAGES:
             self._apply(self.missions.receive(m, ev.sysid, ev.compid, now_s))
         elif self._config.standard_only:

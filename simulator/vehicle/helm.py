@@ -186,6 +186,8 @@ class Helm:
         """Switch the Rover mode; entering AUTO with a mission and no oceano path starts it."""
         old = self.guidance.mode
         self.guidance.mode = RoverMode(mode)
+        if self.following is Following.GUIDED and mode != RoverMode.GUIDED:
+            self.following = None  # a guided goto ends when the mode leaves GUIDED
         if mode == RoverMode.AUTO and old != RoverMode.AUTO:
             self.guidance_hold = False
             if self.following is None and len(self.missions.items) > 1 and not self.mission_complete:
@@ -198,7 +200,9 @@ class Helm:
         g = self.guidance
         s = self.where.state
         target: FollowerTarget
-        if g.mode == RoverMode.AUTO and not self.guidance_hold and self.following is not None:
+        guided = self.following is Following.GUIDED
+        if not self.guidance_hold and ((g.mode == RoverMode.AUTO and self.following is not None and not guided)
+                                       or (g.mode == RoverMode.GUIDED and guided)):
             target = FOLLOW
         elif g.mode in RETURN_MODES:
             target = ReturnHome(self.where.home)
@@ -354,6 +358,41 @@ class Helm:
                 return True
             return False
         self.follow_planned(path, seqs, xy)
+        return True
+
+    def goto(self, lat_deg: float, lon_deg: float) -> bool:
+        """A guided goto: plan a path from the boat to the point and follow it in GUIDED.
+
+        What DO_REPOSITION, a MISSION_ITEM with current = 2 and SET_POSITION_TARGET_GLOBAL_INT
+        ask for; at the point the boat holds station (ArduPilot Rover loiters there). The stored
+        mission is kept. False (and a STATUSTEXT) when no path can be planned there.
+        """
+        x, y = self.frame.local([lat_deg], [lon_deg])
+        here = np.array([self.where.state.x_m, self.where.state.y_m])
+        goal = np.array([float(x[0]), float(y[0])])
+        self.guidance.mode = RoverMode.GUIDED
+        self.guidance_hold = False
+        self._mission = None
+        if np.hypot(*(goal - here)) < 1.0:
+            self.following = None
+            self.sync()
+            return True
+        try:
+            path = plan_path(np.vstack([here, goal]), limits=self.limits, spacing_m=self.config.spacing_m)
+        except PlannerError as exc:
+            self.notify(f"goto not planned: {exc}"[:50], mav.MAV_SEVERITY_ERROR)
+            return False
+        px, py = np.asarray(path.x_m, float), np.asarray(path.y_m, float)
+        self.follower.path_id = None
+        self.follower.load_window(MISSION_PATH_ID, 0, px, py, np.asarray(path.speed_mps, float),
+                                  np.asarray(path.heading_rad, float), np.asarray(path.curvature_1pm, float))
+        self.reference_xy = np.stack([px, py], axis=1)
+        self._reference_base = 0
+        self.guidance.cruise_mps = float(np.max(path.speed_mps))
+        self.following = Following.GUIDED
+        self.path_last = True
+        self._applied = None
+        self.sync()
         return True
 
     def follow_planned(self, path, seqs: list[int], waypoints_xy_m: np.ndarray) -> None:

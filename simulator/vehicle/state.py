@@ -29,10 +29,12 @@ MANUAL_MODES = (RoverMode.MANUAL, RoverMode.ACRO, RoverMode.STEERING)
 
 
 class Following(str, enum.Enum):
-    """What the follower holds: an oceano path (windows from the GCS) or a planned mission."""
+    """What the follower holds: an oceano path (windows from the GCS), a planned mission, or a
+    guided goto's path (DO_REPOSITION and the like, followed in GUIDED)."""
 
     PATH = "path"
     MISSION = "mission"
+    GUIDED = "guided"
 
 
 @dataclass(frozen=True)

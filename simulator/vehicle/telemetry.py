@@ -59,10 +59,13 @@ REQUESTABLE = frozenset(STANDARD_STREAMS) | {
     mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
     mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN}
 
+#: SYS_STATUS sensors, present, enabled and healthy. The geofence and AHRS bits are there as on
+#: ArduPilot: a ground station reads a fence present and enabled but not healthy as a breach.
 _SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_GPS
             | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-            | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL)
+            | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mav.MAV_SYS_STATUS_GEOFENCE
+            | mav.MAV_SYS_STATUS_AHRS)
 
 def heading_cdeg(heading_enu_rad: float) -> int:
     """ENU yaw → compass heading in centidegrees, [0, 36000)."""
