@@ -9,7 +9,9 @@ are served). Every command is answered with a
 COMMAND_ACK to its sender, ``MAV_RESULT_UNSUPPORTED`` for one the boat does not implement
 (clients retry and wait on silence), followed by the message it asked for, if any.
 :class:`Parameters` holds a handful of ArduPilot parameters; the ones that mean something here
-(FS_GCS_TIMEOUT, CRUISE_SPEED, WP_SPEED) are applied to the follower or the helm's limits.
+(FS_GCS_TIMEOUT, CRUISE_SPEED, WP_SPEED) are applied to the follower or the helm's limits, and
+FS_GCS_ENABLE / FS_ACTION decide what the GCS-loss failsafe does in a plain AUTO mission, with
+ArduPilot Rover's meanings (:meth:`simulator.vehicle.helm.Helm.gcs_failsafe`).
 """
 
 from __future__ import annotations
@@ -49,7 +51,9 @@ class Parameters:
         for prm in (
             Param("SYSID_THISMAV", float(sysid), mav.MAV_PARAM_TYPE_INT16),
             Param("FRAME_CLASS", 2.0, mav.MAV_PARAM_TYPE_INT8),  # 2 = boat
-            Param("FS_GCS_ENABLE", 1.0, mav.MAV_PARAM_TYPE_INT8),
+            # ArduPilot Rover's GCS failsafe (default off, as Rover's): see Helm.gcs_failsafe.
+            Param("FS_GCS_ENABLE", 0.0, mav.MAV_PARAM_TYPE_INT8),
+            Param("FS_ACTION", 2.0, mav.MAV_PARAM_TYPE_INT8),
             Param("FS_GCS_TIMEOUT", float(follower.params.gcs_timeout_s)),
             Param("CRUISE_SPEED", float(lim.speed_mps)),
             Param("WP_SPEED", float(lim.speed_mps)),

@@ -341,12 +341,17 @@ class VehicleCore:
         return self._utc_at_boot_s + (self._now_s - self.boot_s)
 
     def _tick(self, now_s: float | None) -> None:
-        """Advance the core's notion of now (unless None); on the failsafe's rising edge, unlock signing."""
+        """Advance the core's notion of now (unless None); on the failsafe's rising edge, unlock
+        signing and take the GCS failsafe's action (FS_GCS_ENABLE, FS_ACTION)."""
         if now_s is not None:
             self._now_s = max(self._now_s, float(now_s))
         failsafe = self.follower.failsafe
         if failsafe and not self._failsafe_seen:
             self._unlock_signing()
+            params = self.commands.params.params
+            mode = self.helm.gcs_failsafe(int(params["FS_GCS_ENABLE"].value), int(params["FS_ACTION"].value))
+            if mode is not None:
+                self.statustext(f"Failsafe: GCS lost, {mode.name}", mav.MAV_SEVERITY_WARNING)
         self._failsafe_seen = failsafe
 
     def _unlock_signing(self) -> None:

@@ -433,6 +433,25 @@ class Helm:
         self.sync()
         self.tx.queue(self.mission_current_message(), key=mav.MAVLINK_MSG_ID_MISSION_CURRENT)
 
+    def gcs_failsafe(self, enable: int, action: int) -> RoverMode | None:
+        """The GCS-loss failsafe has fired: ArduPilot Rover's ``FS_GCS_ENABLE`` in a plain AUTO mission.
+
+        ``enable`` 0: disabled (the mission goes on); 1: take ``FS_ACTION`` (0 nothing, 1 RTL,
+        2 HOLD, 3 SmartRTL-or-RTL and 4 SmartRTL-or-HOLD, both without SmartRTL here); 2: take it,
+        except in AUTO, where the mission continues. An oceano path is not a plain mission: it
+        needs the GCS for its next windows, so the boat finishes what it holds and holds station
+        whatever these say (:mod:`simulator.guidance`). Returns the mode switched to, or None.
+        """
+        if enable not in (1, 2) or self.following is Following.PATH:
+            return None
+        if enable == 2 and self.mode == RoverMode.AUTO:
+            return None
+        mode = {1: RoverMode.RTL, 2: RoverMode.HOLD, 3: RoverMode.RTL, 4: RoverMode.HOLD}.get(action)
+        if mode is None or mode == self.mode or not self.armed:
+            return None
+        self.set_mode(mode)
+        return mode
+
     def check_progress(self) -> None:
         """MISSION_ITEM_REACHED for each item passed since the last look."""
         ms = self._mission

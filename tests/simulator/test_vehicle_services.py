@@ -91,3 +91,40 @@ def test_guided_gotos_take_the_boat_there() -> None:
                                                               round(lon * 1e7), 0, 0, 0, 0, 0, 0, 0, 0, 0))
     _sail(b, 140.0)
     assert np.hypot(b.core.state.x_m + 20.0, b.core.state.y_m - 20.0) < 2.0
+
+
+def _plain_mission(b: Bench) -> None:
+    """Upload a three-waypoint mission (item 0 home) and start it armed in AUTO."""
+    pts = [(0.0, 0.0), (60.0, 0.0), (60.0, 40.0), (0.0, 40.0)]
+    items = [mav.MAVLink_mission_item_int_message(1, 1, i, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
+                                                  0, 0, 0, 0, *(round(c * 1e7) for c in _latlon(x, y)), 0)
+             for i, (x, y) in enumerate(pts)]
+    b.send(mav.MAVLink_mission_count_message(1, 1, len(items)))
+    for _ in items:
+        (_, req), = _of(b.run(b.t + 0.3, beacon_s=1.0), "MISSION_REQUEST_INT")
+        b.send(items[req.seq])
+    b.run(b.t + 0.3, beacon_s=1.0)
+    b.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    b.command(mav.MAV_CMD_MISSION_START, 0, 0)
+    b.run(b.t + 5.0, beacon_s=1.0)
+
+
+def _after_gcs_loss(enable: int, action: int = 2) -> Bench:
+    b = Bench(timeout_s=3.0)
+    b.heartbeat()
+    b.send(mav.MAVLink_param_set_message(1, 1, b"FS_GCS_ENABLE", float(enable), mav.MAV_PARAM_TYPE_INT8))
+    b.send(mav.MAVLink_param_set_message(1, 1, b"FS_ACTION", float(action), mav.MAV_PARAM_TYPE_INT8))
+    _plain_mission(b)
+    b.run(b.t + 10.0)  # no more heartbeats from the GCS
+    return b
+
+
+def test_gcs_failsafe_follows_fs_gcs_enable_in_a_plain_mission() -> None:
+    off, hold, go_on = _after_gcs_loss(0), _after_gcs_loss(1), _after_gcs_loss(2)
+    assert all(b.core.follower.failsafe for b in (off, hold, go_on))
+    assert off.core.helm.mode == RoverMode.AUTO and go_on.core.helm.mode == RoverMode.AUTO
+    assert hold.core.helm.mode == RoverMode.HOLD
+    assert any(m.text.startswith("Failsafe: GCS lost, HOLD") for _, m in _of(hold.log, "STATUSTEXT"))
+    assert _after_gcs_loss(1, action=1).core.helm.mode == RoverMode.RTL
+    # HOLD stops the boat; AUTO goes on along the mission.
+    assert hold.core.state.ground_speed_mps < 0.5 < go_on.core.state.ground_speed_mps
