@@ -34,6 +34,7 @@ Example ``gcs.toml``::
     [mavlink_out]
     url = "udpout:127.0.0.1:14551"         # the vehicle proxy: where QGroundControl / MAVProxy listen
     network = 0                            # whose vessels it shows (one endpoint per network)
+    read_only_unsigned = false             # with signing_key: unsigned clients may still read
 
     [radio]
     baud = 9600
@@ -172,6 +173,8 @@ class MavlinkOutConfig(_Table):
 
     url: str
     network: Annotated[int, Meta(ge=0, le=MAX_NETWORK)] = 0
+    #: With a signing key: unsigned clients still get telemetry and read-only answers.
+    read_only_unsigned: bool = False
 
 
 class RadioConfig(_Table):
@@ -243,6 +246,10 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     @property
     def mavlink_out_url(self) -> str | None:
         return self.mavlink_out.url if isinstance(self.mavlink_out, MavlinkOutConfig) else self.mavlink_out
+
+    @property
+    def mavlink_out_read_only_unsigned(self) -> bool:
+        return self.mavlink_out.read_only_unsigned if isinstance(self.mavlink_out, MavlinkOutConfig) else False
 
     @property
     def mavlink_out_network(self) -> int:

@@ -169,13 +169,15 @@ class GcsService:
                                accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
         if self.config.mavlink_out_url:
-            from .proxy import CoreFleet, ProxyCore
+            from .proxy import CoreFleet, ProxyCore, ProxySigning
             from .proxy.shell import ProxyEndpoint
 
             fleet = CoreFleet(self.core, self._execute, network=self.config.mavlink_out_network)
+            key = self.core.keys.encoder_key  # the fleet key: clients sign with it too (QGC, MAVProxy)
+            signing = None if key is None else ProxySigning(key, self.config.mavlink_out_read_only_unsigned, self.wall)
             # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
-            self._proxy = await ProxyEndpoint(self.config.mavlink_out_url, ProxyCore(fleet), self.clock,
-                                              peer_clock=lambda: self.clock() / self.time_scale).open()
+            self._proxy = await ProxyEndpoint(self.config.mavlink_out_url, ProxyCore(fleet, signing=signing),
+                                              self.clock, peer_clock=lambda: self.clock() / self.time_scale).open()
             log.info("MAVLink out (vehicle proxy): %s", self.config.mavlink_out_url)
         if self.bus is not None:
             from .bus import asyncio_handler

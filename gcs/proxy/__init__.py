@@ -5,8 +5,8 @@
 (:mod:`gcs.proxy.shell`) the thin asyncio shell on a UDP (in or out) or TCP endpoint.
 """
 
-from .core import Datagram, Fleet, ProxyCore, ProxyStats
+from .core import Datagram, Fleet, ProxyCore, ProxySigning, ProxyStats
 from .fleet import CoreFleet
 from .telemetry import VesselView
 
-__all__ = ["CoreFleet", "Datagram", "Fleet", "ProxyCore", "ProxyStats", "VesselView"]
+__all__ = ["CoreFleet", "Datagram", "Fleet", "ProxyCore", "ProxySigning", "ProxyStats", "VesselView"]

@@ -26,7 +26,8 @@ MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it.
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable
+import time
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
@@ -35,7 +36,8 @@ import numpy as np
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
 from dialect.services import ftp_nak
-from dialect.stream import Encoder, Frame, FrameParser
+from dialect.signing import SignatureVerifier
+from dialect.stream import REJECTED_KINDS, BadFrame, Encoder, Frame, FrameParser
 from simulator.vehicle.missions import MISSION_MESSAGES, MissionCleared, MissionItem, MissionServer, MissionStored
 from simulator.vehicle.missions import Reply as MissionReply
 
@@ -68,6 +70,40 @@ class Fleet(Protocol):
 
 
 @dataclass(frozen=True)
+class ProxySigning:
+    """MAVLink 2 signing on the endpoint: what clients must sign, and who may only read.
+
+    With a key, every frame the proxy sends is signed, and only a signed frame (with a fresh
+    timestamp, :class:`dialect.signing.SignatureVerifier`) may change anything: unsigned
+    commands, mode changes, mission uploads and PARAM_SETs are dropped and counted
+    (``ProxyStats.unsigned_refused``), as ArduPilot drops them. With ``read_only_unsigned`` an
+    unsigned client still gets telemetry and its read-only requests answered (parameters,
+    mission download, home, TIMESYNC); without it an unsigned client gets nothing.
+    """
+
+    key: bytes
+    read_only_unsigned: bool = False
+    clock: Callable[[], float] = time.time  # Unix s: signing timestamps
+
+
+#: What an unsigned client may ask for when ``read_only_unsigned`` (nothing here changes a vessel).
+READ_ONLY_MESSAGES = frozenset({
+    mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM, mav.MAVLINK_MSG_ID_TIMESYNC,
+    mav.MAVLINK_MSG_ID_PING, mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+    mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ, mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+    mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT, mav.MAVLINK_MSG_ID_MISSION_REQUEST, mav.MAVLINK_MSG_ID_MISSION_ACK})
+READ_ONLY_COMMANDS = frozenset({
+    mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAV_CMD_GET_HOME_POSITION,
+    mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION})
+
+
+def _read_only(ev: Frame) -> bool:
+    if ev.msgid in (mav.MAVLINK_MSG_ID_COMMAND_LONG, mav.MAVLINK_MSG_ID_COMMAND_INT):
+        return ev.message.command in READ_ONLY_COMMANDS
+    return ev.msgid in READ_ONLY_MESSAGES
+
+
+@dataclass(frozen=True)
 class Datagram:
     """Bytes for one client."""
 
@@ -82,12 +118,22 @@ class Client:
     heard_s: float
     streams: ClientStreams = field(default_factory=ClientStreams)
     encoders: dict[int, Encoder] = field(default_factory=dict)
+    signing: ProxySigning | None = None
+    authenticated: bool = False  # a signed frame of it passed the check
 
     def encode(self, sysid: int, message) -> bytes:
         enc = self.encoders.get(sysid)
         if enc is None:
-            enc = self.encoders[sysid] = Encoder(sysid, mav.MAV_COMP_ID_AUTOPILOT1)
+            s = self.signing
+            enc = self.encoders[sysid] = Encoder(sysid, mav.MAV_COMP_ID_AUTOPILOT1,
+                                                 signing_key=s.key if s else None, clock=s.clock if s else None)
         return enc.encode(message)
+
+    @property
+    def reads(self) -> bool:
+        """Whether it is sent telemetry and answered at all."""
+        s = self.signing
+        return s is None or self.authenticated or s.read_only_unsigned
 
 
 @dataclass
@@ -133,6 +179,8 @@ class ProxyStats:
     missions_refused: int = 0
     params_refused: int = 0
     ftp_naks: int = 0
+    unsigned_refused: int = 0  # with signing: an unsigned frame that asked for a change, dropped
+    bad_signatures: int = 0  # signed with another key, replayed, or from the future
 
 
 def _text(sysid_text: str) -> mav.MAVLink_statustext_message:
@@ -142,8 +190,9 @@ def _text(sysid_text: str) -> mav.MAVLink_statustext_message:
 class ProxyCore:
     """See the module docstring. ``fleet`` is the GCS; times are GCS seconds."""
 
-    def __init__(self, fleet: Fleet, ack_timeout_s: float = ACK_TIMEOUT_S) -> None:
+    def __init__(self, fleet: Fleet, ack_timeout_s: float = ACK_TIMEOUT_S, signing: ProxySigning | None = None) -> None:
         self.fleet = fleet
+        self.signing = signing
         self.ack_timeout_s = ack_timeout_s
         self.clients: dict[Hashable, Client] = {}
         self.sessions: dict[int, Session] = {}
@@ -157,7 +206,11 @@ class ProxyCore:
         """A client the shell admitted (see :class:`gcs.proxy.shell.ProxyEndpoint`: who may be one)."""
         c = self.clients.get(key)
         if c is None:
-            c = self.clients[key] = Client(key, FrameParser(datagram=datagram), now_s)
+            s = self.signing
+            verifier = None if s is None else SignatureVerifier(s.key, accept_unsigned=True, clock=s.clock,
+                                                                  max_lead_s=10.0)
+            c = self.clients[key] = Client(key, FrameParser(datagram=datagram, verifier=verifier), now_s,
+                                           signing=s)
             self.stats.clients_admitted += 1
         return c
 
@@ -178,10 +231,18 @@ class ProxyCore:
         self._refresh(now_s)
         for ev in client.parser.feed(data):
             if not isinstance(ev, Frame) or ev.message is None:
-                self.stats.bad_frames += 1
+                if isinstance(ev, BadFrame) and ev.kind in REJECTED_KINDS:
+                    self.stats.bad_signatures += 1
+                else:
+                    self.stats.bad_frames += 1
                 continue
             client.heard_s = now_s
             self.stats.frames_in += 1
+            if self.signing is not None:
+                client.authenticated |= ev.authenticated
+                if not ev.authenticated and not (self.signing.read_only_unsigned and _read_only(ev)):
+                    self.stats.unsigned_refused += 1
+                    continue
             try:
                 out += self._message(client, ev, now_s)
             except (ValueError, TypeError, OverflowError) as exc:  # a field the builders cannot take
@@ -193,7 +254,7 @@ class ProxyCore:
         return Datagram(client.key, client.encode(sysid, message))
 
     def _targets(self, m) -> list[VesselView]:
-        target = getattr(m, "target_system", 0)
+        target = m.target_system if "target_system" in m.fieldnames else 0
         if target == 0:
             return list(self._views.values())
         v = self._views.get(target)
@@ -455,6 +516,8 @@ class ProxyCore:
                 if isinstance(ev, MissionReply) and c is not None and v is not None:
                     out.append(self._to(c, v.sysid, ev.message))
         for c in self.clients.values():
+            if not c.reads:
+                continue
             due = c.streams.due(now_s)
             for v in self._views.values():
                 for seq in reached[v.sysid]:

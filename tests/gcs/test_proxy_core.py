@@ -217,3 +217,41 @@ def test_a_mission_the_planner_refuses_is_an_error_and_the_old_one_stays() -> No
     assert out[-1].type == mav.MAV_MISSION_ERROR and core.stats.missions_refused == 1
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_mission_request_list_message(2, 1, 0)), 2.0))
     assert out[0].count == 0
+
+
+def test_with_a_key_only_signed_frames_change_anything_and_unsigned_clients_may_only_read() -> None:
+    from gcs.proxy.core import ProxySigning
+
+    key = bytes(range(32))
+    wall = [1_800_000_000.0]
+    fleet = FakeFleet()
+    core = ProxyCore(fleet, signing=ProxySigning(key, read_only_unsigned=True, clock=lambda: wall[0]))
+    signed_client, reader = ("10.0.0.1", 1), ("10.0.0.2", 2)
+    core.add_client(signed_client, 0.0)
+    core.add_client(reader, 0.0)
+    signer = Encoder(255, 190, signing_key=key, clock=lambda: wall[0])
+    plain = Encoder(254, 190)
+    hold = mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)
+    assert core.receive(reader, plain.encode(hold), 1.0) == [] and fleet.requests == []
+    assert core.stats.unsigned_refused == 1
+    out = _msgs(core.receive(reader, plain.encode(mav.MAVLink_param_request_list_message(2, 1)), 1.0))
+    assert len(out) == 7  # reading is allowed
+    core.receive(signed_client, signer.encode(hold), 1.0)
+    assert fleet.requests == [{"verb": "mode", "vessel": 2, "mode": "HOLD"}]
+    # A frame signed with another key is refused and counted.
+    other = Encoder(253, 190, signing_key=bytes(32), clock=lambda: wall[0])
+    core.receive(signed_client, other.encode(hold), 1.0)
+    assert core.stats.bad_signatures == 1 and len(fleet.requests) == 1
+    # Everything the proxy sends is signed.
+    parser = FrameParser(datagram=True)
+    assert all(e.signed for d in core.tick(2.0) for e in parser.feed(d.data) if isinstance(e, Frame))
+
+
+def test_with_a_key_and_no_read_only_clients_an_unsigned_client_gets_nothing() -> None:
+    from gcs.proxy.core import ProxySigning
+
+    core = ProxyCore(FakeFleet(), signing=ProxySigning(bytes(range(32))))
+    core.add_client(CLIENT, 0.0)
+    plain = Encoder(254, 190)
+    assert core.receive(CLIENT, plain.encode(mav.MAVLink_param_request_list_message(2, 1)), 1.0) == []
+    assert core.tick(2.0) == [] and core.stats.unsigned_refused == 1
