@@ -223,7 +223,8 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
                                         alt_m=_CORE.origin.alt_m)
     links: tuple[LinkConfig, ...] = msgspec.field(default=(LinkConfig("udpin:0.0.0.0:14550"),), name="link")
     zenoh: ZenohConfig = ZenohConfig()
-    mavlink_out: str | MavlinkOutConfig | None = None
+    #: The vehicle proxy's endpoints: a URL, one table, or several (``[[mavlink_out]]``, e.g. one per network).
+    mavlink_out: str | MavlinkOutConfig | tuple[MavlinkOutConfig, ...] | None = None
     tlog: str | None = None
     states_out: str | None = None  # JSON lines of every published state (for replay checks)
     state_db: str | None = None  # SQLite file of what must survive a restart (gcs.store)
@@ -244,17 +245,20 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     source: str = "<defaults>"
 
     @property
+    def mavlink_outs(self) -> tuple[MavlinkOutConfig, ...]:
+        """Every MAVLink-out endpoint, as tables (a bare URL shows network 0)."""
+        out = self.mavlink_out
+        if out is None:
+            return ()
+        if isinstance(out, str):
+            return (MavlinkOutConfig(out),)
+        return (out,) if isinstance(out, MavlinkOutConfig) else tuple(out)
+
+    @property
     def mavlink_out_url(self) -> str | None:
-        return self.mavlink_out.url if isinstance(self.mavlink_out, MavlinkOutConfig) else self.mavlink_out
-
-    @property
-    def mavlink_out_read_only_unsigned(self) -> bool:
-        return self.mavlink_out.read_only_unsigned if isinstance(self.mavlink_out, MavlinkOutConfig) else False
-
-    @property
-    def mavlink_out_network(self) -> int:
-        """The network whose vessels MAVLink out shows (a system id space of its own)."""
-        return self.mavlink_out.network if isinstance(self.mavlink_out, MavlinkOutConfig) else 0
+        """The first MAVLink-out endpoint's URL, or None."""
+        outs = self.mavlink_outs
+        return outs[0].url if outs else None
 
     def core(self, geofence: Any = None) -> CoreConfig:
         """The core's part of the tree (``geofence``: the loaded polygon, see :func:`load_geofence`)."""
@@ -361,11 +365,12 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             raise ConfigError(f"{w}: link[{i}].url: {exc}") from exc
     if not cfg.links:
         raise ConfigError(f"{w}: link: at least one link is needed")
-    if cfg.mavlink_out_url is not None:
+    for i, out in enumerate(cfg.mavlink_outs):
         try:
-            parse_url(cfg.mavlink_out_url)
+            parse_url(out.url)
         except LinkUrlError as exc:
-            raise ConfigError(f"{w}: mavlink_out.url: {exc}") from exc
+            where = "mavlink_out" if len(cfg.mavlink_outs) == 1 else f"mavlink_out[{i}]"
+            raise ConfigError(f"{w}: {where}.url: {exc}") from exc
     try:
         roster = tuple(check_vessel(v) for v in cfg.admission.roster)
     except VesselIdError as exc:

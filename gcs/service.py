@@ -135,7 +135,7 @@ class GcsService:
         self._store_logged: set[str] = set()
         self._last_store = 0.0
         self._last_estimates = 0.0
-        self._proxy = None  # the MAVLink vehicle proxy (gcs.proxy.ProxyEndpoint) on MAVLink out
+        self._proxies: list = []  # the MAVLink vehicle proxy's endpoints (gcs.proxy.ProxyEndpoint)
         self._assigned: set[int] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._flush_scheduled = False
@@ -168,17 +168,17 @@ class GcsService:
             self.core.add_link(name, datagram=is_datagram(link), network=lc.network,
                                accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
-        if self.config.mavlink_out_url:
+        for out in self.config.mavlink_outs:
             from .proxy import CoreFleet, ProxyCore, ProxySigning
             from .proxy.shell import ProxyEndpoint
 
-            fleet = CoreFleet(self.core, self._execute, network=self.config.mavlink_out_network)
+            fleet = CoreFleet(self.core, self._execute, network=out.network)
             key = self.core.keys.encoder_key  # the fleet key: clients sign with it too (QGC, MAVProxy)
-            signing = None if key is None else ProxySigning(key, self.config.mavlink_out_read_only_unsigned, self.wall)
+            signing = None if key is None else ProxySigning(key, out.read_only_unsigned, self.wall)
             # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
-            self._proxy = await ProxyEndpoint(self.config.mavlink_out_url, ProxyCore(fleet, signing=signing),
-                                              self.clock, peer_clock=lambda: self.clock() / self.time_scale).open()
-            log.info("MAVLink out (vehicle proxy): %s", self.config.mavlink_out_url)
+            self._proxies.append(await ProxyEndpoint(out.url, ProxyCore(fleet, signing=signing), self.clock,
+                                                     peer_clock=lambda: self.clock() / self.time_scale).open())
+            log.info("MAVLink out (vehicle proxy): %s, network %d", out.url, out.network)
         if self.bus is not None:
             from .bus import asyncio_handler
 
@@ -274,14 +274,12 @@ class GcsService:
 
     @property
     def _mav_out_peers(self):
-        """Whom a udpin MAVLink out answers (:class:`gcs.mavlink_out.PeerTable`)."""
-        return self._proxy.peers if self._proxy is not None else None
+        """Whom the first udpin MAVLink out answers (:class:`gcs.mavlink_out.PeerTable`)."""
+        return self._proxies[0].peers if self._proxies else None
 
-    @property
-    def proxy_address(self) -> tuple[str, int]:
-        """Where the MAVLink vehicle proxy listens (or sends from)."""
-        assert self._proxy is not None
-        return self._proxy.local_address
+    def proxy_address(self, i: int = 0) -> tuple[str, int]:
+        """Where MAVLink-out endpoint ``i`` listens (or sends from)."""
+        return self._proxies[i].local_address
 
     # ------------------------------------------------------------------ actions
     def _execute(self, actions) -> None:
@@ -395,8 +393,8 @@ class GcsService:
                      "commands": self.stats.commands, "command_errors": self.stats.command_errors,
                      "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults)}
         out.update(self.output_status())
-        if self._proxy is not None:
-            out["mavlink_out"] = self._proxy.status()
+        if self._proxies:
+            out["mavlink_out"] = [p.status() for p in self._proxies]
         if self.bus is not None:
             out["bus"] = vars(self.bus.stats())
         return out
@@ -416,8 +414,8 @@ class GcsService:
             parts.append(f"Zenoh {z.mode} of {', '.join(z.connect)}, fleet {self.config.fleet}")
         else:
             parts.append(f"Zenoh {z.mode} on {', '.join(z.listen)}, fleet {self.config.fleet}")
-        out = self.config.mavlink_out_url
-        parts.append(f"MAVLink out {out}" if out else "no MAVLink out")
+        outs = [o.url + (f" (network {o.network})" if o.network else "") for o in self.config.mavlink_outs]
+        parts.append(f"MAVLink out {', '.join(outs)}" if outs else "no MAVLink out")
         return "GCS up: " + "; ".join(parts)
 
     def _finished_paths(self) -> set[tuple[int, int]]:
@@ -457,8 +455,8 @@ class GcsService:
 
     # --------------------------------------------------------------------- loop
     def _mavlink_out(self, now_s: float) -> None:
-        if self._proxy is not None:
-            self._proxy.tick(now_s)
+        for proxy in self._proxies:
+            proxy.tick(now_s)
 
     async def run(self, stop: asyncio.Event) -> ServiceStats:
         self._loop = asyncio.get_running_loop()
@@ -526,9 +524,9 @@ class GcsService:
         for link in self.links.values():
             link.close()
         self.links.clear()
-        if self._proxy is not None:
-            self._proxy.close()
-            self._proxy = None
+        for proxy in self._proxies:
+            proxy.close()
+        self._proxies.clear()
         if self._tlog is not None:
             self._tlog.close()
         if self._states_out is not None:
