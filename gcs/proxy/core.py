@@ -50,6 +50,7 @@ from .telemetry import VesselView, build
 
 ACK_TIMEOUT_S = 60.0  # an operated command without the boat's answer this long: FAILED (GCS s)
 _NAV = mav.MAV_CMD_NAV_WAYPOINT
+_POSITION_IGNORED = 0b111  # SET_POSITION_TARGET_* type_mask: x, y, z not given
 #: Frames of a waypoint the planner takes (MISSION_ITEM_INT carries 1e-7 degrees in any of them).
 _GLOBAL = frozenset({mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
                      mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
@@ -302,6 +303,13 @@ class ProxyCore:
             return self._param(client, v, m, msgid, now_s)
         if msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
             return [self._ftp_nak(client, v, m, src)]
+        if msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
+            # A position target in GUIDED (as ArduPilot takes it): a goto; the message has no answer.
+            if v.mode == int(RoverMode.GUIDED) and not m.type_mask & _POSITION_IGNORED:
+                t = goto(v.vid, m.lat_int * 1e-7, m.lon_int * 1e-7, self.fleet.to_local)
+                out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s)[1]
+                return out[1:] if isinstance(t, Answer) else out  # a refusal's STATUSTEXT, not its ack
+            return []
         if msgid in (mav.MAVLINK_MSG_ID_MISSION_ITEM_INT, mav.MAVLINK_MSG_ID_MISSION_ITEM) and m.current == 2:
             return self._guided_item(client, v, m, src, now_s)
         if msgid in MISSION_MESSAGES:

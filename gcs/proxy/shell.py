@@ -95,7 +95,8 @@ class ProxyEndpoint:
             connected = set(map(tuple, self.link.peers))
             for key in [k for k in self.core.clients if k not in connected]:
                 self.core.drop(key)
-        self._send(self.core.tick(now_s))
+        if self.core.clients:  # nobody to answer: no views to make (a fleet of a thousand costs)
+            self._send(self.core.tick(now_s))
 
     def status(self) -> dict:
         return {"url": self.url, "clients": len(self.core.clients), **vars(self.core.stats),

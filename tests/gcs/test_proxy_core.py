@@ -255,3 +255,16 @@ def test_with_a_key_and_no_read_only_clients_an_unsigned_client_gets_nothing() -
     plain = Encoder(254, 190)
     assert core.receive(CLIENT, plain.encode(mav.MAVLink_param_request_list_message(2, 1)), 1.0) == []
     assert core.tick(2.0) == [] and core.stats.unsigned_refused == 1
+
+
+def test_a_position_target_is_a_goto_in_guided_only() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0)
+    target = enc.encode(mav.MAVLink_set_position_target_global_int_message(
+        0, 2, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b110111111000, 570_001_000, 99_001_000, 0,
+        0, 0, 0, 0, 0, 0, 0, 0))
+    core.receive(CLIENT, target, 1.0)
+    assert fleet.requests == []  # HOLD: not taken
+    fleet.mode = 15
+    core.receive(CLIENT, target, 2.0)
+    assert [r["verb"] for r in fleet.requests] == ["goto"]
