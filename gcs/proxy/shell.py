@@ -22,7 +22,7 @@ from .core import Datagram, ProxyCore
 log = logging.getLogger("oceano.gcs.proxy")
 
 _OUT = "udpout"  # the client key of a udpout endpoint's one peer
-TICK_S = 0.05  # GCS s between the core's ticks (rates are at most 10 Hz)
+TICK_S = 0.05  # wall-rate s between the core's ticks (20 Hz; rates are at most 10 Hz of GCS time)
 
 
 class ProxyEndpoint:
@@ -84,9 +84,11 @@ class ProxyEndpoint:
             link.send(d.data, None if d.client == _OUT else d.client)
 
     def tick(self, now_s: float) -> None:
-        if now_s - self._last_tick < TICK_S or self.link is None:
+        # Paced in wall-rate time: a sped-up GCS does not tick its clients faster than 20 Hz.
+        wall_s = self.peer_clock()
+        if wall_s - self._last_tick < TICK_S or self.link is None:
             return
-        self._last_tick = now_s
+        self._last_tick = wall_s
         if self.scheme == "udpin":
             for ev in self.peers.expire(self.peer_clock()):
                 log.info("MAVLink proxy: %s:%d forgotten (silent %.1f s)", *ev.peer, ev.silent_s)
