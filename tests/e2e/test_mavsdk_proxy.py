@@ -62,7 +62,8 @@ async def _drive(url: str, out_dir) -> dict:
         keep: list = []
         system = await _system(sdk, 2, keep)
         telemetry = TelemetryAsync(system)
-        out["gps"] = await first_value(telemetry.subscribe_gps_info())
+        # NO_FIX until the GCS has fused the boat's first samples, then a 3D fix.
+        out["gps"] = await first_value(telemetry.subscribe_gps_info(), lambda g: g.fix_type.name == "FIX_3D")
         out["home"] = await first_value(telemetry.subscribe_home())
         out["battery"] = await first_value(telemetry.subscribe_battery())
 
@@ -103,7 +104,7 @@ async def _drive(url: str, out_dir) -> dict:
 def test_mavsdk_operates_a_boat_through_the_gcs(tmp_path) -> None:
     with proxy_fleet(tmp_path) as fleet:
         out = asyncio.run(_drive(f"udpout://127.0.0.1:{fleet.proxy_port}", tmp_path))
-    assert out["gps"].num_satellites >= 0 and out["gps"].fix_type.name == "FIX_3D"
+    assert out["gps"].num_satellites == 255  # MAVLink's "unknown": the GCS fuses a position, it counts no satellites
     assert abs(out["home"].latitude_deg - ORIGIN.lat_deg) < 1e-6 and abs(out["home"].longitude_deg - ORIGIN.lon_deg) < 1e-6
     # The GCS knows no battery: SYS_STATUS says so in MAVLink's words (voltage UINT16_MAX mV,
     # remaining -1), which MAVSDK passes on as 65.535 V and an unknown remaining charge.
