@@ -42,9 +42,11 @@ def _run(tmp: Path, gcs_key: Path | None, boat_key: Path, seconds: float,
         gcs_args += ["--signing-key", str(gcs_key)]
     gcs = subprocess.Popen(gcs_args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                                 "--signing-key", str(boat_key), "--json"] + ["--sign-telemetry"] * sign_telemetry, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                           text=True)
+                                 "--signing-key", str(boat_key), "--json"] + ["--sign-telemetry"] * sign_telemetry,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
+        # The time starts when the boat is up (its first line), not while a loaded machine imports it.
+        sim.stderr.readline()
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             if _last_state(states).get("mission", {}).get("finished"):
