@@ -126,8 +126,12 @@ class SimFleet:
         return self.fleet.t_s
 
     def _state(self, i: int) -> BoatState:
+        # The navigation filter has fused the readings of the tick that started one period ago:
+        # its estimate is of that time, not of the next tick's start.
+        readings = self.fleet.readings
         nav = self.fleet.nav
-        return BoatState(self.fleet.t_s, float(nav.position[i, 0]), float(nav.position[i, 1]),
+        return BoatState(self.fleet.t_s if readings is None else readings.t_s,
+                         float(nav.position[i, 0]), float(nav.position[i, 1]),
                          float(nav.velocity[i, 0]), float(nav.velocity[i, 1]), float(nav.theta[i]),
                          float(nav.omega[i]))
 

@@ -52,7 +52,7 @@ class BoatState:
         CCW positive (rad/s).
     """
 
-    t_s: float
+    t_s: float  # time of the estimate (s, simulated clock)
     x_m: float = 0.0
     y_m: float = 0.0
     vx_mps: float = 0.0

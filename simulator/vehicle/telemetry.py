@@ -59,6 +59,9 @@ REQUESTABLE = frozenset(STANDARD_STREAMS) | {
     mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
     mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN}
 
+#: Longest a reported position is carried on from the navigation estimate's time (s).
+MAX_LEAD_S = 1.0
+
 _SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
             | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_GPS
             | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
@@ -236,7 +239,10 @@ class Telemetry:
         frame = self.frame
         alt_mm = int(round(frame.world_origin.alt_m * 1000))
         if msgid == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            lat, lon = frame.latlon(s.x_m, s.y_m)
+            # An autopilot reports its estimate at the time it stamps (ArduPilot's EKF output
+            # predictor): the last tick's estimate is carried on to now at its velocity.
+            lead_s = min(max(now_s - s.t_s, 0.0), MAX_LEAD_S)
+            lat, lon = frame.latlon(s.x_m + s.vx_mps * lead_s, s.y_m + s.vy_mps * lead_s)
             return mav.MAVLink_global_position_int_message(
                 self.time_boot_ms(now_s), int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm, 0,
                 int(round(s.vy_mps * 100)), int(round(s.vx_mps * 100)), 0, heading_cdeg(s.heading_rad))
