@@ -10,6 +10,8 @@ without a reference trajectory and without being pulled by outliers.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from estimator.config import NoiseConfig
@@ -63,3 +65,58 @@ def estimate_noise_config(z: np.ndarray, valid: np.ndarray | None = None) -> Noi
         heading_sigma_rad=float(s[6]),
         yaw_rate_sigma_radps=float(s[7]),
     )
+
+
+def estimate_gauss_markov(t_s: np.ndarray, err: np.ndarray, max_lag_s: float = 30.0) -> tuple[float, float]:
+    """σ and correlation time of an error modelled as a first-order Gauss–Markov process.
+
+    A stationary first-order Gauss–Markov error ``ḃ = -b / τ + w`` has autocorrelation
+    ``ρ(Δt) = exp(-Δt / τ)``. From a recorded run of the error (e.g. what a stock autopilot
+    reported minus the truth) this gives σ as the per-axis RMS of the error (about zero) and τ
+    as the least-squares fit of ``-Δt / ln ρ(Δt)`` over the lags where ``ρ`` is still above
+    0.2 (below it the estimate is mostly noise). Samples go onto a regular grid at the median
+    interval; missing ones are left out of every sum, so lost messages do not bias ρ.
+
+    Parameters
+    ----------
+    t_s : ndarray, (K,)
+        Sample times, s, increasing.
+    err : ndarray, (K,) or (K, m)
+        Error per sample (m axes are pooled: one σ and one τ for all).
+    max_lag_s : float
+        Longest lag considered, s.
+
+    Returns
+    -------
+    sigma, tau_s : float
+        Per-axis σ (error units) and correlation time (s); ``tau_s`` is NaN when ρ drops
+        below 0.2 within one interval (an error that is white at this sampling).
+    """
+    t = np.asarray(t_s, float)
+    e = np.asarray(err, float)
+    e = e[:, None] if e.ndim == 1 else e
+    if t.ndim != 1 or e.shape[0] != t.size or t.size < 10:
+        raise EstimatorShapeError(f"t_s {t.shape} and err {np.shape(err)}: need (K >= 10,) and (K, ...) alike")
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0:
+        raise EstimatorShapeError(f"t_s must increase (median interval {dt!r} s)")
+    k = np.round((t - t[0]) / dt).astype(np.int64)
+    grid = np.full((int(k[-1]) + 1, e.shape[1]), np.nan)
+    grid[k] = e  # a Gauss–Markov error has zero mean: a run's mean is its slowest part, kept in σ
+    ok = np.isfinite(grid)
+    g = np.where(ok, grid, 0.0)
+    var = float(np.sum(g * g) / ok.sum())
+    lags, rho = [], []
+    for lag in range(1, min(int(max_lag_s / dt), grid.shape[0] - 1) + 1):
+        n = np.sum(ok[lag:] & ok[:-lag])
+        if n < 10:
+            break
+        r = float(np.sum(g[lag:] * g[:-lag]) / n / var)
+        if r < 0.2:
+            break
+        lags.append(lag * dt)
+        rho.append(r)
+    if not lags:
+        return float(np.sqrt(var)), math.nan
+    x, y = np.array(lags), -np.log(np.array(rho))
+    return float(np.sqrt(var)), float(np.sum(x * x) / np.sum(x * y))  # y = x / τ through the origin
