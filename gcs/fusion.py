@@ -5,6 +5,11 @@ The dialect orders a sample's measurements ``[x, y, vx, vy, ax, ay, heading, yaw
 ``[x, vx, ax, y, vy, ay, heading, yaw_rate]``. This module is the one place that permutes.
 A batch of samples from several vessels is fused in rounds (the k-th sample of every vessel
 together), so one vectorised step serves the whole fleet.
+
+A stock boat's positions are its autopilot's own estimate, whose error is correlated over
+seconds (:mod:`estimator.autopilot`): such vessels (:meth:`Fusion.set_kind` ``"standard"``) go
+through a second fleet filter tuned for reports of that estimate at the GCS's stream interval,
+and their published position σ adds the autopilot's own error back.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dialect.messages import VesselSample
+from estimator.autopilot import AutopilotNoise, autopilot_config
 from estimator.config import EstimatorConfig, ModelConfig
 from estimator.fleet import FleetFilter
 from estimator.measurement import REASONS
@@ -83,34 +89,68 @@ def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarra
 
 
 class Fusion:
-    """One :class:`~estimator.fleet.FleetFilter` for the fleet, keyed by vessel id (:mod:`gcs.vessel_id`)."""
+    """Fleet filters keyed by vessel id (:mod:`gcs.vessel_id`): one for oceano boats, one for stock boats.
+
+    Parameters
+    ----------
+    config : EstimatorConfig, optional
+        Tuning for oceano boats (their samples are raw sensor readings); default
+        :func:`boat_envelope_config`.
+    max_gap_s : float
+        A silence longer than this (s) restarts a vessel's estimate.
+    max_gated_in_a_row : int
+        So many samples in a row with position or heading gated restart it too.
+    autopilot : AutopilotNoise, optional
+        The error of a stock autopilot's reported position (default: the simulated stock boat's).
+    standard_interval_s : float
+        Interval of a stock boat's GLOBAL_POSITION_INT as the GCS sets it, s.
+    """
 
     def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 30.0,
-                 max_gated_in_a_row: int = 10) -> None:
+                 max_gated_in_a_row: int = 10, autopilot: AutopilotNoise | None = None,
+                 standard_interval_s: float = 0.5) -> None:
         self.filter = FleetFilter(config or boat_envelope_config())
+        self.autopilot = autopilot or AutopilotNoise()
+        self.standard_filter = FleetFilter(autopilot_config(self.filter.config, self.autopilot, standard_interval_s))
         self.max_gap_s = max_gap_s
         self.max_gated_in_a_row = max_gated_in_a_row
         self.restarts = 0
         self.gate_restarts = 0
         self._gated: dict[int, int] = {}
         self._slot: dict[int, int] = {}
+        self._standard: set[int] = set()
         self.samples_fused = 0
         self.samples_late = 0
 
+    def set_kind(self, vid: int, kind: str) -> None:
+        """Say what a vessel's samples are: ``"oceano"`` (raw sensors) or ``"standard"`` (an autopilot's
+        estimate). A change of kind restarts its estimate in the other filter."""
+        standard = kind == "standard"
+        if standard == (vid in self._standard):
+            return
+        self.reset(vid)
+        if standard:
+            self._standard.add(vid)
+        else:
+            self._standard.discard(vid)
+
+    def _filter(self, vid: int) -> FleetFilter:
+        return self.standard_filter if vid in self._standard else self.filter
+
     def slot(self, vid: int) -> int:
         if vid not in self._slot:
-            self._slot[vid] = self.filter.add()
+            self._slot[vid] = self._filter(vid).add()
         return self._slot[vid]
 
     def reset(self, vid: int) -> None:
         """Forget a vessel's estimate (it rebooted: its clock went back)."""
         if vid in self._slot:
-            self.filter.remove(self._slot.pop(vid))
+            self._filter(vid).remove(self._slot.pop(vid))
 
     def last_time(self, vid: int) -> float | None:
         if vid not in self._slot:
             return None
-        return self.filter.time(self._slot[vid])
+        return self._filter(vid).time(self._slot[vid])
 
     def _restart_after_gaps(self, vid: int, samples: Sequence[VesselSample]) -> Sequence[VesselSample]:
         """Samples to fuse; a silence longer than ``max_gap_s`` restarts the estimate.
@@ -132,56 +172,68 @@ class Fusion:
     def fuse(self, batches: dict[int, Sequence[VesselSample]]) -> list[FusedState]:
         """Fuse every vessel's samples (each in time order); return one state per fused sample.
 
-        One :meth:`~estimator.fleet.FleetFilter.step_sequence` call takes every sample of
-        every vessel, so a burst from the whole fleet costs one compiled pass.
+        One :meth:`~estimator.fleet.FleetFilter.step_sequence` call per filter takes every
+        sample of its vessels, so a burst from the whole fleet costs one compiled pass each.
         """
         out: list[FusedState] = []
         todo = {vid: self._restart_after_gaps(vid, s) for vid, s in batches.items() if s}
-        while todo:
-            vids = list(todo)
-            counts = [len(todo[vid]) for vid in vids]
-            t, z, valid = to_estimator([smp for vid in vids for smp in todo[vid]])
-            idx = np.repeat(np.array([self.slot(vid) for vid in vids], dtype=np.intp), counts)
-            r = self.filter.step_sequence(idx, t, z, valid)
-            gated = np.any(r.reason[:, _WATCHED] == _GATE, axis=1).tolist()
-            rows = self._rows(t, r.x, r.var)
-            masked = (~r.mask).sum(axis=1).tolist()
-            accepted, late = r.accepted.tolist(), r.late.tolist()
-            again: dict[int, Sequence[VesselSample]] = {}
-            start = 0
-            for vid, n in zip(vids, counts):
-                for j in range(start, start + n):
-                    self.samples_late += late[j]
-                    if not accepted[j]:
-                        continue
-                    self.samples_fused += 1
-                    out.append(FusedState(vid, *rows[j], masked[j]))
-                    # A gate that keeps rejecting position or heading means the estimate, not
-                    # the sensor, is wrong (a manoeuvre beyond the model): start it again from
-                    # the data, with this vessel's later samples fused into the new estimate.
-                    self._gated[vid] = self._gated.get(vid, 0) + 1 if gated[j] else 0
-                    if self._gated[vid] >= self.max_gated_in_a_row:
-                        self._gated[vid] = 0
-                        self.gate_restarts += 1
-                        self.reset(vid)
-                        if j + 1 < start + n:
-                            again[vid] = todo[vid][j + 1 - start:]
-                        break
-                start += n
-            todo = again
+        for standard in (False, True):
+            group = {vid: s for vid, s in todo.items() if (vid in self._standard) == standard}
+            floor = self.autopilot.floor_variance_m2 if standard else 0.0
+            filt = self.standard_filter if standard else self.filter
+            while group:
+                group = self._fuse_round(filt, group, floor, out)
         return out
 
+    def _fuse_round(self, filt: FleetFilter, todo: dict[int, Sequence[VesselSample]], floor_m2: float,
+                    out: list[FusedState]) -> dict[int, Sequence[VesselSample]]:
+        """One pass of ``filt`` over ``todo``; the samples left to fuse after a gate restart."""
+        vids = list(todo)
+        counts = [len(todo[vid]) for vid in vids]
+        t, z, valid = to_estimator([smp for vid in vids for smp in todo[vid]])
+        idx = np.repeat(np.array([self.slot(vid) for vid in vids], dtype=np.intp), counts)
+        r = filt.step_sequence(idx, t, z, valid)
+        gated = np.any(r.reason[:, _WATCHED] == _GATE, axis=1).tolist()
+        rows = self._rows(t, r.x, r.var, floor_m2)
+        masked = (~r.mask).sum(axis=1).tolist()
+        accepted, late = r.accepted.tolist(), r.late.tolist()
+        again: dict[int, Sequence[VesselSample]] = {}
+        start = 0
+        for vid, n in zip(vids, counts):
+            for j in range(start, start + n):
+                self.samples_late += late[j]
+                if not accepted[j]:
+                    continue
+                self.samples_fused += 1
+                out.append(FusedState(vid, *rows[j], masked[j]))
+                # A gate that keeps rejecting position or heading means the estimate, not
+                # the sensor, is wrong (a manoeuvre beyond the model): start it again from
+                # the data, with this vessel's later samples fused into the new estimate.
+                self._gated[vid] = self._gated.get(vid, 0) + 1 if gated[j] else 0
+                if self._gated[vid] >= self.max_gated_in_a_row:
+                    self._gated[vid] = 0
+                    self.gate_restarts += 1
+                    self.reset(vid)
+                    if j + 1 < start + n:
+                        again[vid] = todo[vid][j + 1 - start:]
+                    break
+            start += n
+        return again
+
     @staticmethod
-    def _rows(t: np.ndarray, x: np.ndarray, var: np.ndarray) -> list[list[float]]:
+    def _rows(t: np.ndarray, x: np.ndarray, var: np.ndarray, floor_m2: float = 0.0) -> list[list[float]]:
         """FusedState fields after the vessel id, one row per sample (NaN where not fused).
 
-        The filter keeps the heading wrapped to (-π, π]; variances are clipped at 0.
+        The filter keeps the heading wrapped to (-π, π]; variances are clipped at 0, and the
+        positions' get ``floor_m2`` (a stock autopilot's own error variance) added.
         """
         out = np.empty((t.size, 12))
         out[:, 0] = t
         out[:, 1:9] = x[:, _STATE_FIELDS]
-        np.sqrt(np.maximum(var[:, _SIGMA_FIELDS], 0.0), out=out[:, 9:])
+        v = np.maximum(var[:, _SIGMA_FIELDS], 0.0)
+        v[:, :2] += floor_m2
+        np.sqrt(v, out=out[:, 9:])
         return out.tolist()
 
     def counts(self, vid: int) -> dict[str, int]:
-        return self.filter.counts(self._slot[vid]) if vid in self._slot else {}
+        return self._filter(vid).counts(self._slot[vid]) if vid in self._slot else {}

@@ -71,7 +71,9 @@ class GcsCore:
                  wall: Callable[[], float] | None = None) -> None:
         self.config = config
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
-        self.fusion = fusion or Fusion()
+        # A stock boat's reports come at the GLOBAL_POSITION_INT rate the GCS sets (estimator.autopilot).
+        gpi_hz = dict(self.standard_rates_hz).get("GLOBAL_POSITION_INT") or 2.0
+        self.fusion = fusion or Fusion(standard_interval_s=1.0 / gpi_hz)
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
         # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),
@@ -236,6 +238,7 @@ class GcsCore:
         if v is None:
             v = self.vessels[vid] = Vessel(vid, kind=kind)
         v.kind = kind
+        self.fusion.set_kind(vid, kind)
         for ev in self.registry.seen(vid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind):
             actions.extend(self._registry_event(ev, now_s))
         if heartbeat:

@@ -109,6 +109,25 @@ def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray])
     return np.hypot(track["x_m"] - tx, track["y_m"] - ty)
 
 
+def lost_spans(t_s: np.ndarray, tolerance: float = 1.5) -> list[tuple[float, float]]:
+    """Where a boat's samples were lost: ``(start_s, end_s)`` of each gap between consecutive
+    samples longer than ``tolerance`` times the boat's own sample interval.
+
+    The interval is the median spacing of its samples, i.e. its own expected rate while most
+    arrive: an oceano boat's sample rate, or a stock boat's GLOBAL_POSITION_INT stream rate
+    (one sample per report). A boat that reports every 0.5 s is then not "lost" between reports.
+    """
+    t = np.asarray(t_s, float)
+    if t.size < 3:
+        return []
+    d = np.diff(t)
+    interval = float(np.median(d))
+    if not interval > 0:
+        return []
+    gaps = np.flatnonzero(d > tolerance * interval)
+    return [(float(t[g]), float(t[g + 1])) for g in gaps]
+
+
 def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
     """The last path the GCS planned for each vessel (``oceano.path/1`` lines of states.jsonl)."""
     out: dict[int, dict[str, np.ndarray]] = {}

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .analysis import load_paths, load_run, position_error_m
+from .analysis import load_paths, load_run, lost_spans, position_error_m
 
 if TYPE_CHECKING:
     from .config import DemoConfig
@@ -74,12 +74,11 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
             ax.plot(g["t_s"], position_error_m(g, tr), lw=0.5, color="0.7", label="raw GNSS")
         ax.plot(s["t_s"], position_error_m(s, tr), lw=0.9, label="fused (GCS)")
         ax.plot(s["t_s"], s["sigma_pos_m"], "--", lw=0.8, label="fused 1-sigma")
-        gaps = np.flatnonzero(np.diff(s["t_s"]) > 0.3)
-        for g in gaps:
-            ax.axvspan(s["t_s"][g], s["t_s"][g + 1], color="red", alpha=0.15, lw=0)
+        for start, end in lost_spans(s["t_s"]):
+            ax.axvspan(start, end, color="red", alpha=0.15, lw=0)
         ax.set_ylabel(f"boat {sysid} |e| (m)")
         ax.legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("boat time (s); red: samples lost on the link")
+    axes[-1, 0].set_xlabel("boat time (s); red: samples lost on the link (gaps over 1.5x the boat's own interval)")
     fig.suptitle(f"Position error with {cfg.loss:.0%} packet loss (paper §5.5)")
     files.append(cfg.out / "estimation_error.png")
     fig.savefig(files[-1], dpi=120)

@@ -1,0 +1,23 @@
+"""The demo's "samples lost" shading: gaps by each boat's own sample interval."""
+
+import numpy as np
+
+from gcs.demo.analysis import lost_spans
+
+
+def test_a_stock_boat_reporting_every_half_second_lost_nothing():
+    t = np.arange(0.0, 60.0, 0.5) + np.random.default_rng(0).uniform(-0.02, 0.02, 120)
+    assert lost_spans(t) == []
+
+
+def test_a_missing_report_of_a_stock_boat_is_one_span():
+    t = np.delete(np.arange(0.0, 30.0, 0.5), 20)  # the report at 10.0 s lost
+    assert lost_spans(t) == [(9.5, 10.5)]
+
+
+def test_a_lost_batch_of_an_oceano_boat_is_one_span():
+    t = np.arange(0.0, 20.0, 0.2)
+    t = np.concatenate([t[:50], t[55:]])  # five samples (one batch) lost
+    spans = lost_spans(t)
+    assert len(spans) == 1
+    assert spans[0][0] == t[49] and spans[0][1] == t[50]
