@@ -99,7 +99,8 @@ class Fusion:
     max_gap_s : float
         A silence longer than this (s) restarts a vessel's estimate.
     max_gated_in_a_row : int
-        So many samples in a row with position or heading gated restart it too.
+        So many samples in a row with position or heading gated restart an oceano boat's
+        estimate too (a stock boat's restarts at its first gated report, see ``_fuse_round``).
     autopilot : AutopilotNoise, optional
         The error of a stock autopilot's reported position (default: the simulated stock boat's).
     standard_interval_s : float
@@ -182,12 +183,18 @@ class Fusion:
             floor = self.autopilot.floor_variance_m2 if standard else 0.0
             filt = self.standard_filter if standard else self.filter
             while group:
-                group = self._fuse_round(filt, group, floor, out)
+                group = self._fuse_round(filt, group, floor, out, standard)
         return out
 
     def _fuse_round(self, filt: FleetFilter, todo: dict[int, Sequence[VesselSample]], floor_m2: float,
-                    out: list[FusedState]) -> dict[int, Sequence[VesselSample]]:
-        """One pass of ``filt`` over ``todo``; the samples left to fuse after a gate restart."""
+                    out: list[FusedState], standard: bool = False) -> dict[int, Sequence[VesselSample]]:
+        """One pass of ``filt`` over ``todo``; the samples left to fuse after a gate restart.
+
+        A stock boat's report is its autopilot's estimate, which knows the boat's manoeuvres
+        (an abrupt stop at a waypoint, a pivot) far better than our process model: one report
+        gated on position or heading restarts its estimate from that very report.
+        """
+        limit = 1 if standard else self.max_gated_in_a_row
         vids = list(todo)
         counts = [len(todo[vid]) for vid in vids]
         t, z, valid = to_estimator([smp for vid in vids for smp in todo[vid]])
@@ -204,18 +211,21 @@ class Fusion:
                 self.samples_late += late[j]
                 if not accepted[j]:
                     continue
-                self.samples_fused += 1
-                out.append(FusedState(vid, *rows[j], masked[j]))
                 # A gate that keeps rejecting position or heading means the estimate, not
                 # the sensor, is wrong (a manoeuvre beyond the model): start it again from
                 # the data, with this vessel's later samples fused into the new estimate.
                 self._gated[vid] = self._gated.get(vid, 0) + 1 if gated[j] else 0
-                if self._gated[vid] >= self.max_gated_in_a_row:
+                restart = self._gated[vid] >= limit
+                if not (restart and standard):  # a stock boat's gated report starts the new estimate
+                    self.samples_fused += 1
+                    out.append(FusedState(vid, *rows[j], masked[j]))
+                if restart:
                     self._gated[vid] = 0
                     self.gate_restarts += 1
                     self.reset(vid)
-                    if j + 1 < start + n:
-                        again[vid] = todo[vid][j + 1 - start:]
+                    rest = j if standard else j + 1
+                    if rest < start + n:
+                        again[vid] = todo[vid][rest - start:]
                     break
             start += n
         return again

@@ -109,23 +109,36 @@ def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray])
     return np.hypot(track["x_m"] - tx, track["y_m"] - ty)
 
 
-def lost_spans(t_s: np.ndarray, tolerance: float = 1.5) -> list[tuple[float, float]]:
-    """Where a boat's samples were lost: ``(start_s, end_s)`` of each gap between consecutive
-    samples longer than ``tolerance`` times the boat's own sample interval.
+def lost_spans(t_s: np.ndarray, interval_s: float | None = None, tolerance: float = 1.5) -> list[tuple[float, float]]:
+    """Where a boat's samples went missing: ``(start_s, end_s)`` of each gap between consecutive
+    samples longer than ``tolerance`` times the boat's own expected interval.
 
-    The interval is the median spacing of its samples, i.e. its own expected rate while most
-    arrive: an oceano boat's sample rate, or a stock boat's GLOBAL_POSITION_INT stream rate
-    (one sample per report). A boat that reports every 0.5 s is then not "lost" between reports.
+    ``interval_s`` is that interval (s): a stock boat's GLOBAL_POSITION_INT stream interval (one
+    sample per report); by default the median spacing of the samples, an oceano boat's sample
+    rate while most of them arrive. A boat that reports every 0.5 s is then not "lost" between
+    reports.
     """
     t = np.asarray(t_s, float)
     if t.size < 3:
         return []
     d = np.diff(t)
-    interval = float(np.median(d))
+    interval = float(np.median(d)) if interval_s is None else float(interval_s)
     if not interval > 0:
         return []
     gaps = np.flatnonzero(d > tolerance * interval)
     return [(float(t[g]), float(t[g + 1])) for g in gaps]
+
+
+def expected_interval_s(cfg: DemoConfig, sysid: int) -> float | None:
+    """A boat's expected sample interval (s): for a stock boat the GLOBAL_POSITION_INT interval the
+    GCS sets (the demo keeps its default, :data:`dialect.budget.REDUCED_STREAM_HZ`); None for an
+    oceano boat (its samples' own median spacing, see :func:`lost_spans`)."""
+    if sysid <= cfg.boats:
+        return None
+    from dialect.budget import REDUCED_STREAM_HZ
+
+    hz = dict(REDUCED_STREAM_HZ)["GLOBAL_POSITION_INT"]
+    return 1.0 / hz if hz > 0 else None
 
 
 def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:

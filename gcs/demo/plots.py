@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .analysis import load_paths, load_run, lost_spans, position_error_m
+from .analysis import expected_interval_s, load_paths, load_run, lost_spans, position_error_m
 
 if TYPE_CHECKING:
     from .config import DemoConfig
@@ -74,11 +74,11 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
             ax.plot(g["t_s"], position_error_m(g, tr), lw=0.5, color="0.7", label="raw GNSS")
         ax.plot(s["t_s"], position_error_m(s, tr), lw=0.9, label="fused (GCS)")
         ax.plot(s["t_s"], s["sigma_pos_m"], "--", lw=0.8, label="fused 1-sigma")
-        for start, end in lost_spans(s["t_s"]):
+        for start, end in lost_spans(s["t_s"], expected_interval_s(cfg, sysid)):
             ax.axvspan(start, end, color="red", alpha=0.15, lw=0)
         ax.set_ylabel(f"boat {sysid} |e| (m)")
         ax.legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("boat time (s); red: samples lost on the link (gaps over 1.5x the boat's own interval)")
+    axes[-1, 0].set_xlabel("boat time (s); red: samples missing (gaps over 1.5x the boat's own expected interval)")
     fig.suptitle(f"Position error with {cfg.loss:.0%} packet loss (paper §5.5)")
     files.append(cfg.out / "estimation_error.png")
     fig.savefig(files[-1], dpi=120)

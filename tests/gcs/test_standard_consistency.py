@@ -56,3 +56,28 @@ def test_oceano_boat_sigma_is_honest():
     lo, hi = chi2_band(2, runs=len(SEEDS))
     assert 0.9 <= ratio <= 1.1
     assert lo <= nees <= hi
+
+
+def _report(t_s: float, x_m: float, vx_mps: float):
+    from dialect.messages import Valid, VesselSample
+
+    return VesselSample.from_readings(int(round(t_s * 1000)), [x_m, 0.0, vx_mps, 0.0, np.nan, np.nan, 0.0, 0.0],
+                                      Valid.ALL)
+
+
+def test_stock_boat_that_stops_abruptly_is_followed_from_its_first_gated_report():
+    # 2 m/s east, then stopped within one report (an ArduPilot boat holding at a waypoint): the
+    # process model cannot predict that, the gate rejects the report, and the estimate restarts
+    # from it rather than coasting on for ten reports.
+    from gcs.fusion import Fusion
+
+    fusion = Fusion()
+    fusion.set_kind(7, "standard")
+    t = np.arange(0.5, 30.0, 0.5)
+    x = np.where(t < 20.0, 2.0 * t, 40.0)
+    v = np.where(t < 20.0, 2.0, 0.0)
+    states = fusion.fuse({7: [_report(tk, xk, vk) for tk, xk, vk in zip(t, x, v)]})
+    assert len({s.t_s for s in states}) == len(states) == t.size  # one state per report, none twice
+    assert fusion.gate_restarts >= 1
+    err = np.array([abs(s.x_m - xk) for s, xk in zip(states, x)])
+    assert err[t >= 20.0].max() < 0.3
