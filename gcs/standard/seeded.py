@@ -165,8 +165,8 @@ def _oceano_samples(sim: SimFleet, rng: np.random.Generator, duration_s: float, 
     core = sim.cores[0]
     out, last = [], -math.inf
     while sim.t_s < duration_s:
-        r = sim.fleet.step().reading(0)
-        core.observe(r, sim._state(0))
+        sim.step()
+        r = sim.fleet.readings.reading(0)
         if r.t_s - last < 1.0 / rate_hz - 1e-6:
             continue
         last = r.t_s
