@@ -2,10 +2,11 @@
 
 Each run sails the bundled Limfjord mission in one process on the simulator's clock
 (:mod:`gcs.standard.seeded`, 5 % of messages lost) and is fused by the GCS's
-:class:`~gcs.fusion.Fusion` three ways for a stock boat, on the same recorded messages:
+:class:`~gcs.fusion.Fusion` four ways for a stock boat, on the same recorded messages:
 
 - ``white`` (the peer: the GCS before :mod:`estimator.autopilot`): its GLOBAL_POSITION_INT fused
   as white noise of σ 0.5 m like a raw GNSS fix;
+- ``inflated``: the same, with σ inflated by the correlation time (``σ_b √coth(Δt/2τ)``);
 - ``autopilot`` (new): the report is the autopilot's estimate with first-order Gauss–Markov
   error; the filter fuses only its new part and publishes σ with the autopilot's own error;
 - ``raw``: positions only from GPS_RAW_INT (white, its rate), velocity and heading from the reports.
@@ -75,7 +76,7 @@ def main(runs: int = 20, duration_s: float = 300.0, seed: int = 0) -> None:
     seeds = range(seed, seed + runs)
     stock = [record(s, kind="standard", duration_s=duration_s) for s in seeds]
     oceano = [record(s, kind="oceano", duration_s=duration_s) for s in seeds]
-    rows = [("stock", m, consistency([fuse(r, m) for r in stock])) for m in ("white", "autopilot", "raw")]
+    rows = [("stock", m, consistency([fuse(r, m) for r in stock])) for m in ("white", "inflated", "autopilot", "raw")]
     rows.append(("oceano", "raw sensors", consistency([fuse(r) for r in oceano])))
     lo, hi = rows[0][2]["band"]
     print(f"{runs} seeded runs of {duration_s:g} s (seeds {seeds.start}..{seeds.stop - 1}), 5 % loss; "

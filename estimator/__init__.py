@@ -3,9 +3,11 @@
 Pure filter math on numpy arrays and dataclasses (no MAVLink, no sockets): pure
 :func:`predict`/:func:`update` functions, process models, the per-vessel
 :class:`VesselFilter`, the vectorised :class:`FleetFilter` (its step compiled with numba
-when available, numpy otherwise), consistency metrics and noise estimation.
+when available, numpy otherwise), consistency metrics, noise estimation, and the model of a
+stock autopilot's reported position (:mod:`estimator.autopilot`).
 """
 
+from estimator.autopilot import AutopilotNoise, autopilot_config
 from estimator.config import EstimatorConfig, InitConfig, ModelConfig, NoiseConfig
 from estimator.errors import (
     EstimatorConfigError,
@@ -23,9 +25,9 @@ from estimator.vessel import H, StepInfo, VesselFilter
 
 __all__ = [
     "COMPONENTS", "REASONS", "STATE", "H",
-    "DragModel", "EstimatorConfig", "EstimatorConfigError", "EstimatorError",
+    "AutopilotNoise", "DragModel", "EstimatorConfig", "EstimatorConfigError", "EstimatorError",
     "EstimatorShapeError", "EstimatorStateError", "EstimatorVesselError", "FleetFilter",
     "FleetStepResult", "InitConfig", "Measurement", "ModelConfig", "NoiseConfig",
     "PaperModel", "ReorderBuffer", "StepInfo", "UpdateInfo", "VesselFilter",
-    "make_model", "predict", "update", "wrap_angle",
+    "autopilot_config", "make_model", "predict", "update", "wrap_angle",
 ]

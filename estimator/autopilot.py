@@ -66,6 +66,14 @@ class AutopilotNoise:
         phi = math.exp(-interval_s / self.corr_time_s)
         return self.sigma_m ** 2 * (1.0 - phi * phi)
 
+    def white_equivalent_sigma_m(self, interval_s: float) -> float:
+        """σ of the white noise whose reports ``interval_s`` s apart carry as much information as
+        the correlated ones, ``σ_b √coth(Δt / 2τ)`` (equal sums of the autocovariance): the
+        "inflate R by the correlation time" alternative, compared in the benchmark."""
+        if not (math.isfinite(interval_s) and interval_s > 0):
+            raise EstimatorConfigError(f"interval_s={interval_s!r} must be finite and > 0")
+        return self.sigma_m * math.sqrt(1.0 / math.tanh(interval_s / (2.0 * self.corr_time_s)))
+
     @property
     def floor_variance_m2(self) -> float:
         """The autopilot's own error variance per axis, m², added to the published position variance."""

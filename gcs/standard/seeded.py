@@ -85,10 +85,12 @@ class SeededRun:
         return self.rmse_m / float(np.sqrt(np.mean(np.sum(self.sigma_m ** 2, axis=1))))
 
 
-#: Models of a stock boat's positions: its reports as white noise (the GCS before
-#: :mod:`estimator.autopilot`), as an autopilot's estimate with Gauss–Markov error, or only the
-#: receiver's GPS_RAW_INT fixes (white) with velocity and heading from the reports.
-MODELS = ("white", "autopilot", "raw")
+#: Models of a stock boat's positions: its reports as white noise of σ 0.5 m (the GCS before
+#: :mod:`estimator.autopilot`), as white noise inflated by the correlation time
+#: (:meth:`~estimator.autopilot.AutopilotNoise.white_equivalent_sigma_m`), as an autopilot's
+#: estimate with Gauss–Markov error, or only the receiver's GPS_RAW_INT fixes (white) with
+#: velocity and heading from the reports.
+MODELS = ("white", "inflated", "autopilot", "raw")
 
 
 @dataclass(frozen=True)
@@ -233,7 +235,11 @@ def fuse(rec: Recording, model: str = "autopilot", *, config: EstimatorConfig | 
     how a stock boat's positions are taken (an oceano boat's are raw fixes whatever it says)."""
     if model not in MODELS:
         raise ValueError(f"model={model!r}: must be one of {', '.join(MODELS)}")
-    fusion = Fusion(config or boat_envelope_config(), autopilot=autopilot, standard_interval_s=rec.interval_s)
+    config = config or boat_envelope_config()
+    if rec.kind == "standard" and model == "inflated":
+        sigma = (autopilot or AutopilotNoise()).white_equivalent_sigma_m(rec.interval_s)
+        config = replace(config, noise=replace(config.noise, position_sigma_m=sigma))
+    fusion = Fusion(config, autopilot=autopilot, standard_interval_s=rec.interval_s)
     samples = rec.samples
     if rec.kind == "standard" and model == "autopilot":
         fusion.set_kind(1, "standard")

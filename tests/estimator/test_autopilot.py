@@ -67,3 +67,12 @@ def test_white_error_has_no_correlation_time():
 def test_gauss_markov_fit_refuses_too_short_a_run():
     with pytest.raises(EstimatorShapeError):
         estimate_gauss_markov(np.arange(5.0), np.zeros(5))
+
+
+def test_white_equivalent_sigma_matches_the_summed_autocovariance():
+    noise = AutopilotNoise(sigma_m=0.08, corr_time_s=8.0)
+    dt = 0.5
+    phi = math.exp(-dt / 8.0)
+    summed = 0.08 ** 2 * (1 + 2 * sum(phi ** k for k in range(1, 2000)))
+    assert noise.white_equivalent_sigma_m(dt) == pytest.approx(math.sqrt(summed), rel=1e-6)
+    assert noise.white_equivalent_sigma_m(dt) > 5 * noise.sigma_m  # ~0.45 m: about the old 0.5 m
