@@ -46,6 +46,13 @@ def boat_envelope_config(a_max_mps2: float = 1.5, alpha_max_radps2: float = 0.6,
     psd = (2 * kx * (a_max_mps2 / 2) ** 2, 2 * ky * (a_max_mps2 / 2) ** 2, 2 * kw * (alpha_max_radps2 / 2) ** 2)
     return EstimatorConfig(model=ModelConfig(drag_per_s=drag_per_s, jerk_psd=psd))
 
+def report_interval_s(rates_hz: Sequence[tuple[str, float]]) -> float:
+    """Interval (s) of a stock boat's position reports at stream rates ``rates_hz`` (name, Hz):
+    its GLOBAL_POSITION_INT's, 0.5 s if that stream is off or not named."""
+    hz = dict(rates_hz).get("GLOBAL_POSITION_INT") or 0.0
+    return 1.0 / hz if hz > 0 else 0.5
+
+
 # estimator component j comes from dialect measurement DIALECT_OF[j]
 DIALECT_OF = np.array([0, 2, 4, 1, 3, 5, 6, 7])
 

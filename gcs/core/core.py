@@ -42,7 +42,7 @@ from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
 from planner import VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
-from ..fusion import FusedState, Fusion
+from ..fusion import FusedState, Fusion, report_interval_s
 from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
@@ -71,9 +71,7 @@ class GcsCore:
                  wall: Callable[[], float] | None = None) -> None:
         self.config = config
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
-        # A stock boat's reports come at the GLOBAL_POSITION_INT rate the GCS sets (estimator.autopilot).
-        gpi_hz = dict(self.standard_rates_hz).get("GLOBAL_POSITION_INT") or 2.0
-        self.fusion = fusion or Fusion(standard_interval_s=1.0 / gpi_hz)
+        self.fusion = fusion or Fusion(standard_interval_s=report_interval_s(self.standard_rates_hz))
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
         # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),

@@ -37,7 +37,7 @@ from planner import bundled_mission_path, load_mission, to_local
 from simulator.fleet import SimFleet
 from simulator.vehicle import VehicleConfig
 
-from gcs.fusion import Fusion, boat_envelope_config
+from gcs.fusion import Fusion, boat_envelope_config, report_interval_s
 
 from .samples import SampleBuilder
 
@@ -217,7 +217,7 @@ def record(seed: int, *, kind: str = "standard", duration_s: float = 300.0, loss
     rng = np.random.default_rng([seed, 20])
     if kind == "standard":
         samples, raw = _stock_samples(sim, rng, duration_s, loss, dict(rates_hz), SampleBuilder(mission.origin))
-        interval_s = 1.0 / (dict(rates_hz).get("GLOBAL_POSITION_INT") or 2.0)
+        interval_s = report_interval_s(rates_hz)
     else:
         samples, raw = _oceano_samples(sim, rng, duration_s, loss, oceano_rate_hz), []
         interval_s = 1.0 / oceano_rate_hz
