@@ -42,7 +42,7 @@ from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
 from planner import VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
-from ..fusion import FusedState, Fusion
+from ..fusion import FusedState, Fusion, report_interval_s
 from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
@@ -71,7 +71,7 @@ class GcsCore:
                  wall: Callable[[], float] | None = None) -> None:
         self.config = config
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
-        self.fusion = fusion or Fusion()
+        self.fusion = fusion or Fusion(standard_interval_s=report_interval_s(self.standard_rates_hz))
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
         # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),
@@ -236,6 +236,7 @@ class GcsCore:
         if v is None:
             v = self.vessels[vid] = Vessel(vid, kind=kind)
         v.kind = kind
+        self.fusion.set_kind(vid, kind)
         for ev in self.registry.seen(vid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind):
             actions.extend(self._registry_event(ev, now_s))
         if heartbeat:
