@@ -29,10 +29,12 @@ MANUAL_MODES = (RoverMode.MANUAL, RoverMode.ACRO, RoverMode.STEERING)
 
 
 class Following(str, enum.Enum):
-    """What the follower holds: an oceano path (windows from the GCS) or a planned mission."""
+    """What the follower holds: an oceano path (windows from the GCS), a planned mission, or a
+    guided goto's path (DO_REPOSITION and the like, followed in GUIDED)."""
 
     PATH = "path"
     MISSION = "mission"
+    GUIDED = "guided"
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,7 @@ class BoatState:
         CCW positive (rad/s).
     """
 
-    t_s: float
+    t_s: float  # time of the estimate (s, simulated clock)
     x_m: float = 0.0
     y_m: float = 0.0
     vx_mps: float = 0.0
