@@ -86,6 +86,16 @@ def _one_target(args: dict) -> None:
                            "([[x_m, y_m], ...] in the fleet's local ENU frame)", "assign", "waypoints")
 
 
+#: The modes an operator may ask for by name (ArduPilot Rover's, :class:`dialect.modes.RoverMode`).
+OPERATOR_MODES = ("HOLD", "AUTO", "GUIDED", "RTL")
+
+
+def _known_mode(args: dict) -> None:
+    if args["mode"] not in OPERATOR_MODES:
+        raise CommandError(f"mode: mode={_short(args['mode'])}: expected one of {', '.join(OPERATOR_MODES)}",
+                           "mode", "mode")
+
+
 def _batch_fits(args: dict) -> None:
     rate, cycle = args.get("rate_hz"), args.get("cycle_s")
     if rate is not None and cycle is not None and round(rate * cycle) > 255:
@@ -116,6 +126,11 @@ VERBS: dict[str, Verb] = {v.name: v for v in (
     Verb("start", "arm and switch to AUTO", (_vessel(),)),
     Verb("hold", "switch to HOLD (keep station)", (_vessel(),)),
     Verb("resume", "switch back to AUTO", (_vessel(),)),
+    Verb("arm", "arm or disarm", (_vessel(), Arg("armed", "bool", "true: arm, false: disarm", required=True))),
+    Verb("mode", "switch to a Rover mode by name", (_vessel(), Arg("mode", "text", "HOLD, AUTO, GUIDED or RTL",
+                                                                    required=True)), _known_mode),
+    Verb("goto", "plan a path from where the vessel is to a point and sail it (AUTO)",
+         (_vessel(), Arg("point", "point", "the goal in the fleet's local ENU frame (m)", required=True))),
     Verb("survey", "a fleet survey: start it on vessels, its status, reallocate its lines, stop it",
          (Arg("action", "choice", "what to do (default start)"),
           Arg("id", "text", "the survey's name (default 'survey')"),
@@ -245,4 +260,4 @@ def describe_verbs() -> str:
     return "\n".join(lines)
 
 
-__all__ = ["Arg", "CommandError", "MAX_OFFSET_M", "MAX_WAYPOINTS", "VERBS", "Verb", "describe_verbs", "validate"]
+__all__ = ["Arg", "CommandError", "MAX_OFFSET_M", "MAX_WAYPOINTS", "OPERATOR_MODES", "VERBS", "Verb", "describe_verbs", "validate"]

@@ -71,6 +71,9 @@ from simulator.vehicle.transmitter import LinkSchedule, Transmitter
 from simulator.vehicle.uplink import UPLINK_MESSAGES, OceanoUplink
 
 
+_ITEMS = frozenset({mav.MAVLINK_MSG_ID_MISSION_ITEM, mav.MAVLINK_MSG_ID_MISSION_ITEM_INT})
+
+
 class VehicleStats(Mapping):
     """The counters of the core and its parts, read live as one mapping (``stats["frames_in"]``)."""
 
@@ -338,12 +341,17 @@ class VehicleCore:
         return self._utc_at_boot_s + (self._now_s - self.boot_s)
 
     def _tick(self, now_s: float | None) -> None:
-        """Advance the core's notion of now (unless None); on the failsafe's rising edge, unlock signing."""
+        """Advance the core's notion of now (unless None); on the failsafe's rising edge, unlock
+        signing and take the GCS failsafe's action (FS_GCS_ENABLE, FS_ACTION)."""
         if now_s is not None:
             self._now_s = max(self._now_s, float(now_s))
         failsafe = self.follower.failsafe
         if failsafe and not self._failsafe_seen:
             self._unlock_signing()
+            params = self.commands.params.params
+            mode = self.helm.gcs_failsafe(int(params["FS_GCS_ENABLE"].value), int(params["FS_ACTION"].value))
+            if mode is not None:
+                self.statustext(f"Failsafe: GCS lost, {mode.name}", mav.MAV_SEVERITY_WARNING)
         self._failsafe_seen = failsafe
 
     def _unlock_signing(self) -> None:
@@ -437,6 +445,11 @@ class VehicleCore:
                 self.schedule.beacon(now_s)
         elif msgid in COMMAND_MESSAGES:
             self.commands.handle(ev, now_s)
+        elif msgid in _ITEMS and m.current == 2:  # a guided goto (MAVProxy's and MAVSDK's older way)
+            item = MissionItem.from_mavlink(m)
+            ok = item.refusal() is None and self.helm.goto(item.x * 1e-7, item.y * 1e-7)
+            result = mav.MAV_MISSION_ACCEPTED if ok else mav.MAV_MISSION_ERROR
+            self.tx.queue(mav.MAVLink_mission_ack_message(ev.sysid, ev.compid, result, m.mission_type), ack=True)
         elif msgid in MISSION_MESSAGES:
             self._apply(self.missions.receive(m, ev.sysid, ev.compid, now_s))
         elif self._config.standard_only:

@@ -186,6 +186,8 @@ class Helm:
         """Switch the Rover mode; entering AUTO with a mission and no oceano path starts it."""
         old = self.guidance.mode
         self.guidance.mode = RoverMode(mode)
+        if self.following is Following.GUIDED and mode != RoverMode.GUIDED:
+            self.following = None  # a guided goto ends when the mode leaves GUIDED
         if mode == RoverMode.AUTO and old != RoverMode.AUTO:
             self.guidance_hold = False
             if self.following is None and len(self.missions.items) > 1 and not self.mission_complete:
@@ -198,7 +200,9 @@ class Helm:
         g = self.guidance
         s = self.where.state
         target: FollowerTarget
-        if g.mode == RoverMode.AUTO and not self.guidance_hold and self.following is not None:
+        guided = self.following is Following.GUIDED
+        if not self.guidance_hold and ((g.mode == RoverMode.AUTO and self.following is not None and not guided)
+                                       or (g.mode == RoverMode.GUIDED and guided)):
             target = FOLLOW
         elif g.mode in RETURN_MODES:
             target = ReturnHome(self.where.home)
@@ -356,6 +360,41 @@ class Helm:
         self.follow_planned(path, seqs, xy)
         return True
 
+    def goto(self, lat_deg: float, lon_deg: float) -> bool:
+        """A guided goto: plan a path from the boat to the point and follow it in GUIDED.
+
+        What DO_REPOSITION, a MISSION_ITEM with current = 2 and SET_POSITION_TARGET_GLOBAL_INT
+        ask for; at the point the boat holds station (ArduPilot Rover loiters there). The stored
+        mission is kept. False (and a STATUSTEXT) when no path can be planned there.
+        """
+        x, y = self.frame.local([lat_deg], [lon_deg])
+        here = np.array([self.where.state.x_m, self.where.state.y_m])
+        goal = np.array([float(x[0]), float(y[0])])
+        self.guidance.mode = RoverMode.GUIDED
+        self.guidance_hold = False
+        self._mission = None
+        if np.hypot(*(goal - here)) < 1.0:
+            self.following = None
+            self.sync()
+            return True
+        try:
+            path = plan_path(np.vstack([here, goal]), limits=self.limits, spacing_m=self.config.spacing_m)
+        except PlannerError as exc:
+            self.notify(f"goto not planned: {exc}"[:50], mav.MAV_SEVERITY_ERROR)
+            return False
+        px, py = np.asarray(path.x_m, float), np.asarray(path.y_m, float)
+        self.follower.path_id = None
+        self.follower.load_window(MISSION_PATH_ID, 0, px, py, np.asarray(path.speed_mps, float),
+                                  np.asarray(path.heading_rad, float), np.asarray(path.curvature_1pm, float))
+        self.reference_xy = np.stack([px, py], axis=1)
+        self._reference_base = 0
+        self.guidance.cruise_mps = float(np.max(path.speed_mps))
+        self.following = Following.GUIDED
+        self.path_last = True
+        self._applied = None
+        self.sync()
+        return True
+
     def follow_planned(self, path, seqs: list[int], waypoints_xy_m: np.ndarray) -> None:
         """Follow a planned path (physics frame) as the mission items ``seqs`` in AUTO.
 
@@ -393,6 +432,25 @@ class Helm:
         self._applied = None  # the follower now holds a new path: resume it even if it was followed
         self.sync()
         self.tx.queue(self.mission_current_message(), key=mav.MAVLINK_MSG_ID_MISSION_CURRENT)
+
+    def gcs_failsafe(self, enable: int, action: int) -> RoverMode | None:
+        """The GCS-loss failsafe has fired: ArduPilot Rover's ``FS_GCS_ENABLE`` in a plain AUTO mission.
+
+        ``enable`` 0: disabled (the mission goes on); 1: take ``FS_ACTION`` (0 nothing, 1 RTL,
+        2 HOLD, 3 SmartRTL-or-RTL and 4 SmartRTL-or-HOLD, both without SmartRTL here); 2: take it,
+        except in AUTO, where the mission continues. An oceano path is not a plain mission: it
+        needs the GCS for its next windows, so the boat finishes what it holds and holds station
+        whatever these say (:mod:`simulator.guidance`). Returns the mode switched to, or None.
+        """
+        if enable not in (1, 2) or self.following is Following.PATH:
+            return None
+        if enable == 2 and self.mode == RoverMode.AUTO:
+            return None
+        mode = {1: RoverMode.RTL, 2: RoverMode.HOLD, 3: RoverMode.RTL, 4: RoverMode.HOLD}.get(action)
+        if mode is None or mode == self.mode or not self.armed:
+            return None
+        self.set_mode(mode)
+        return mode
 
     def check_progress(self) -> None:
         """MISSION_ITEM_REACHED for each item passed since the last look."""
