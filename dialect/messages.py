@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import codec
+from . import telemetry_codec as tc
 from ._generated import oceano as mav
 from .errors import DialectDecodeError, DialectRangeError
 
@@ -200,6 +201,52 @@ def split_batches(samples: Sequence[VesselSample], batch_len: int) -> list[Sampl
 
 
 @dataclass(frozen=True, slots=True)
+class Telemetry:
+    """A vessel's cycle of telemetry in one ``OCEANO_TELEMETRY`` frame: status and samples.
+
+    ``steps`` are the multiples of full resolution the samples are quantised at (the link
+    plan's when ``coarse``; :data:`~dialect.telemetry_codec.FULL_STEPS` otherwise); decoded
+    samples are the values at those steps.
+    """
+
+    samples: tuple[VesselSample, ...]
+    status: tc.Status = tc.Status()
+    steps: tuple[int, ...] = tc.FULL_STEPS
+    coarse: bool = False
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_telemetry_message:
+        if not self.samples:
+            raise DialectRangeError("samples", 0, "1 to 255 samples per frame")
+        mults = tc.check_steps(self.steps) if self.coarse else tc.FULL_STEPS
+        for s in self.samples:
+            _check_int("time_boot_ms", s.time_boot_ms, 0, codec.UINT32_MAX)
+            _check_int("valid", int(s.valid), 0, codec.ALL_VALID)
+        counts = [tc.quantize(s.values, int(s.valid), mults) for s in self.samples]
+        data = tc.pack(self.status, [s.time_boot_ms for s in self.samples], counts,
+                       [int(s.valid) for s in self.samples], mults, self.coarse)
+        return mav.MAVLink_oceano_telemetry_message(self.samples[0].time_boot_ms,
+                                                   data.ljust(tc.TELEMETRY_DATA_BYTES, b"\0"))
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_telemetry_message,
+                     steps: Sequence[int] = tc.FULL_STEPS) -> Telemetry:
+        """Decode with the step multiples the vessel's link plan gave it (``steps``)."""
+        status, coarse, times, counts, valids = tc.unpack(msg.time_boot_ms, bytes(msg.data), steps)
+        mults = tuple(steps) if coarse else tc.FULL_STEPS
+        samples = tuple(VesselSample(t, *tc.dequantize(c, v, mults), valid=v) for t, c, v in zip(times, counts, valids))
+        return cls(samples, status, mults, coarse)
+
+    def path_ack(self, target_system: int = GCS_SYSTEM_ID, target_component: int = GCS_COMPONENT_ID
+                 ) -> PathAck | None:
+        """The progress report the status holds (None when the vessel holds no path)."""
+        if self.status.path is None:
+            return None
+        path_id, end, current, last = self.status.path
+        return PathAck(path_id, current, end, current, Result.ACCEPTED, WINDOW_LAST if last else 0,
+                       target_system, target_component)
+
+
+@dataclass(frozen=True, slots=True)
 class Origin:
     """Mission origin that local ENU coordinates refer to (WGS-84)."""
 
@@ -361,6 +408,8 @@ class LinkPlan:
     slot_len_s: float
     std_interval_s: float = 0.0
     target_component: int = VESSEL_COMPONENT_ID
+    #: Step multiples of the coarse telemetry (:func:`dialect.telemetry_codec.steps_for_sigma`).
+    step_mult: tuple[int, ...] = tc.FULL_STEPS
 
     def to_mavlink(self) -> mav.MAVLink_oceano_link_plan_message:
         if self.slot_start_s + self.slot_len_s > self.cycle_s + 1e-9:
@@ -376,13 +425,18 @@ class LinkPlan:
             _quantize_int("slot_start_s", self.slot_start_s, 1e-3, 0, 65535),
             _quantize_int("slot_len_s", self.slot_len_s, 1e-3, 1, 65535),
             _quantize_int("std_interval_s", self.std_interval_s, 1e-3, 0, 65535),
+            bytes(tc.check_steps(self.step_mult)),
         )
 
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_link_plan_message) -> LinkPlan:
+        try:
+            steps = tc.check_steps(bytes(msg.step_mult))
+        except DialectRangeError as exc:
+            raise DialectDecodeError("OCEANO_LINK_PLAN", str(exc)) from None
         return cls(msg.target_system, msg.plan_id, msg.sample_rate * 0.01, msg.batch_len, msg.cycle_ms * 1e-3,
                    msg.slot_start_ms * 1e-3, msg.slot_len_ms * 1e-3, msg.std_interval_ms * 1e-3,
-                   msg.target_component)
+                   msg.target_component, steps)
 
 
 @dataclass(frozen=True, slots=True)
@@ -422,12 +476,13 @@ _FROM_MAVLINK = {
     mav.MAVLINK_MSG_ID_OCEANO_GUIDANCE: Guidance.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN: LinkPlan.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_ACK: UplinkAck.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY: Telemetry.from_mavlink,
 }
 
 OCEANO_MESSAGE_IDS = frozenset(_FROM_MAVLINK)
 """Message ids of the oceano dialect (everything else is ``common.xml``)."""
 
-OceanoMessage = VesselSample | SampleBatch | Origin | PathWindow | PathAck | Guidance | LinkPlan | UplinkAck
+OceanoMessage = VesselSample | SampleBatch | Telemetry | Origin | PathWindow | PathAck | Guidance | LinkPlan | UplinkAck
 
 
 def from_mavlink(msg: mav.MAVLink_message) -> OceanoMessage | None:

@@ -104,6 +104,8 @@
       <field type="uint16_t" name="slot_start_ms" units="ms">Start of this vessel's slot within the cycle.</field>
       <field type="uint16_t" name="slot_len_ms" units="ms">Length of this vessel's slot.</field>
       <field type="uint16_t" name="std_interval_ms" units="ms">Interval of the standard telemetry (GLOBAL_POSITION_INT, ATTITUDE); 0 for none.</field>
+      <extensions/>
+      <field type="uint8_t[8]" name="step_mult">Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise.</field>
     </message>
     <message id="54007" name="OCEANO_ACK">
       <description>Acknowledges an uplink message other than a window (origin, guidance, link plan).</description>
@@ -112,6 +114,11 @@
       <field type="uint32_t" name="msgid">Message id acknowledged.</field>
       <field type="uint16_t" name="ref">Its reference (plan id; 0 for others).</field>
       <field type="uint8_t" name="result" enum="OCEANO_RESULT">Result.</field>
+    </message>
+    <message id="54008" name="OCEANO_TELEMETRY">
+      <description>A vessel's telemetry of one cycle: its status (mode, armed, failsafe, path progress: what a HEARTBEAT and an OCEANO_PATH_ACK would say) and several consecutive samples, the first absolute, the others as residuals against a prediction both ends compute, Rice coded; each measurement at the step of the link plan (coarse) or at full resolution. See dialect/telemetry_codec.py for the layout. Unused trailing bytes are zero and MAVLink 2 truncates them off the air.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">Time of the first sample since the vessel booted.</field>
+      <field type="uint8_t[248]" name="data">Packed bit stream.</field>
     </message>
   </messages>
 </mavlink>

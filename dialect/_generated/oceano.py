@@ -6386,6 +6386,7 @@ MAVLINK_MSG_ID_OCEANO_PATH_ACK = 54004
 MAVLINK_MSG_ID_OCEANO_GUIDANCE = 54005
 MAVLINK_MSG_ID_OCEANO_LINK_PLAN = 54006
 MAVLINK_MSG_ID_OCEANO_ACK = 54007
+MAVLINK_MSG_ID_OCEANO_TELEMETRY = 54008
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6877,22 +6878,22 @@ class MAVLink_oceano_link_plan_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_OCEANO_LINK_PLAN
     msgname = "OCEANO_LINK_PLAN"
-    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms"]
-    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t"]
+    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "step_mult"]
+    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len", "step_mult"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "uint8_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"sample_rate": "cHz", "cycle_ms": "ms", "slot_start_ms": "ms", "slot_len_ms": "ms", "std_interval_ms": "ms"}
-    native_format = bytearray(b"<HHHHHHBBB")
-    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0]
+    native_format = bytearray(b"<HHHHHHBBBB")
+    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5, 9]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 8]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 8]
     crc_extra = 59
-    unpacker = struct.Struct("<HHHHHHBBB")
+    unpacker = struct.Struct("<HHHHHHBBB8B")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int):
+    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0)):
         MAVLink_message.__init__(self, MAVLink_oceano_link_plan_message.id, MAVLink_oceano_link_plan_message.msgname)
         self._fieldnames = MAVLink_oceano_link_plan_message.fieldnames
         self._instance_field = MAVLink_oceano_link_plan_message.instance_field
@@ -6906,9 +6907,10 @@ class MAVLink_oceano_link_plan_message(MAVLink_message):
         self.slot_start_ms = slot_start_ms
         self.slot_len_ms = slot_len_ms
         self.std_interval_ms = std_interval_ms
+        self.step_mult = step_mult
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len, self.step_mult[0], self.step_mult[1], self.step_mult[2], self.step_mult[3], self.step_mult[4], self.step_mult[5], self.step_mult[6], self.step_mult[7]), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -6957,6 +6959,52 @@ class MAVLink_oceano_ack_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_oceano_ack_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_oceano_telemetry_message(MAVLink_message):
+    """
+    A vessel's telemetry of one cycle: its status (mode, armed,
+    failsafe, path progress: what a HEARTBEAT and an OCEANO_PATH_ACK
+    would say) and several consecutive samples, the first absolute,
+    the others as residuals against a prediction both ends compute,
+    Rice coded; each measurement at the step of the link plan (coarse)
+    or at full resolution. See dialect/telemetry_codec.py for the
+    layout. Unused trailing bytes are zero and MAVLink 2 truncates
+    them off the air.
+    """
+
+    id = MAVLINK_MSG_ID_OCEANO_TELEMETRY
+    msgname = "OCEANO_TELEMETRY"
+    fieldnames = ["time_boot_ms", "data"]
+    ordered_fieldnames = ["time_boot_ms", "data"]
+    fieldtypes = ["uint32_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms"}
+    native_format = bytearray(b"<IB")
+    orders = [0, 1]
+    lengths = [1, 248]
+    array_lengths = [0, 248]
+    crc_extra = 90
+    unpacker = struct.Struct("<I248B")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_boot_ms: int, data: Sequence[int]):
+        MAVLink_message.__init__(self, MAVLink_oceano_telemetry_message.id, MAVLink_oceano_telemetry_message.msgname)
+        self._fieldnames = MAVLink_oceano_telemetry_message.fieldnames
+        self._instance_field = MAVLink_oceano_telemetry_message.instance_field
+        self._instance_offset = MAVLink_oceano_telemetry_message.instance_offset
+        self.time_boot_ms = time_boot_ms
+        self.data = data
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.data[0], self.data[1], self.data[2], self.data[3], self.data[4], self.data[5], self.data[6], self.data[7], self.data[8], self.data[9], self.data[10], self.data[11], self.data[12], self.data[13], self.data[14], self.data[15], self.data[16], self.data[17], self.data[18], self.data[19], self.data[20], self.data[21], self.data[22], self.data[23], self.data[24], self.data[25], self.data[26], self.data[27], self.data[28], self.data[29], self.data[30], self.data[31], self.data[32], self.data[33], self.data[34], self.data[35], self.data[36], self.data[37], self.data[38], self.data[39], self.data[40], self.data[41], self.data[42], self.data[43], self.data[44], self.data[45], self.data[46], self.data[47], self.data[48], self.data[49], self.data[50], self.data[51], self.data[52], self.data[53], self.data[54], self.data[55], self.data[56], self.data[57], self.data[58], self.data[59], self.data[60], self.data[61], self.data[62], self.data[63], self.data[64], self.data[65], self.data[66], self.data[67], self.data[68], self.data[69], self.data[70], self.data[71], self.data[72], self.data[73], self.data[74], self.data[75], self.data[76], self.data[77], self.data[78], self.data[79], self.data[80], self.data[81], self.data[82], self.data[83], self.data[84], self.data[85], self.data[86], self.data[87], self.data[88], self.data[89], self.data[90], self.data[91], self.data[92], self.data[93], self.data[94], self.data[95], self.data[96], self.data[97], self.data[98], self.data[99], self.data[100], self.data[101], self.data[102], self.data[103], self.data[104], self.data[105], self.data[106], self.data[107], self.data[108], self.data[109], self.data[110], self.data[111], self.data[112], self.data[113], self.data[114], self.data[115], self.data[116], self.data[117], self.data[118], self.data[119], self.data[120], self.data[121], self.data[122], self.data[123], self.data[124], self.data[125], self.data[126], self.data[127], self.data[128], self.data[129], self.data[130], self.data[131], self.data[132], self.data[133], self.data[134], self.data[135], self.data[136], self.data[137], self.data[138], self.data[139], self.data[140], self.data[141], self.data[142], self.data[143], self.data[144], self.data[145], self.data[146], self.data[147], self.data[148], self.data[149], self.data[150], self.data[151], self.data[152], self.data[153], self.data[154], self.data[155], self.data[156], self.data[157], self.data[158], self.data[159], self.data[160], self.data[161], self.data[162], self.data[163], self.data[164], self.data[165], self.data[166], self.data[167], self.data[168], self.data[169], self.data[170], self.data[171], self.data[172], self.data[173], self.data[174], self.data[175], self.data[176], self.data[177], self.data[178], self.data[179], self.data[180], self.data[181], self.data[182], self.data[183], self.data[184], self.data[185], self.data[186], self.data[187], self.data[188], self.data[189], self.data[190], self.data[191], self.data[192], self.data[193], self.data[194], self.data[195], self.data[196], self.data[197], self.data[198], self.data[199], self.data[200], self.data[201], self.data[202], self.data[203], self.data[204], self.data[205], self.data[206], self.data[207], self.data[208], self.data[209], self.data[210], self.data[211], self.data[212], self.data[213], self.data[214], self.data[215], self.data[216], self.data[217], self.data[218], self.data[219], self.data[220], self.data[221], self.data[222], self.data[223], self.data[224], self.data[225], self.data[226], self.data[227], self.data[228], self.data[229], self.data[230], self.data[231], self.data[232], self.data[233], self.data[234], self.data[235], self.data[236], self.data[237], self.data[238], self.data[239], self.data[240], self.data[241], self.data[242], self.data[243], self.data[244], self.data[245], self.data[246], self.data[247]), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_oceano_telemetry_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -17040,6 +17088,7 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_OCEANO_GUIDANCE: MAVLink_oceano_guidance_message,
     MAVLINK_MSG_ID_OCEANO_LINK_PLAN: MAVLink_oceano_link_plan_message,
     MAVLINK_MSG_ID_OCEANO_ACK: MAVLink_oceano_ack_message,
+    MAVLINK_MSG_ID_OCEANO_TELEMETRY: MAVLink_oceano_telemetry_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17832,7 +17881,7 @@ class MAVLink(object):
         """
         self.send(self.oceano_guidance_encode(target_system, target_component, mode, speed, heading, valid_ms), force_mavlink1=force_mavlink1)
 
-    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int) -> MAVLink_oceano_link_plan_message:
+    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0)) -> MAVLink_oceano_link_plan_message:
         """
         The share of the radio channel the GCS assigns to a vessel: a time-
         division cycle in which the vessel transmits only inside its
@@ -17850,11 +17899,12 @@ class MAVLink(object):
         slot_start_ms             : Start of this vessel's slot within the cycle. [ms] (type:uint16_t)
         slot_len_ms               : Length of this vessel's slot. [ms] (type:uint16_t)
         std_interval_ms           : Interval of the standard telemetry (GLOBAL_POSITION_INT, ATTITUDE); 0 for none. [ms] (type:uint16_t)
+        step_mult                 : Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise. (type:uint8_t)
 
         """
-        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms)
+        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult)
 
-    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, force_mavlink1: bool = False) -> None:
+    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), force_mavlink1: bool = False) -> None:
         """
         The share of the radio channel the GCS assigns to a vessel: a time-
         division cycle in which the vessel transmits only inside its
@@ -17872,9 +17922,10 @@ class MAVLink(object):
         slot_start_ms             : Start of this vessel's slot within the cycle. [ms] (type:uint16_t)
         slot_len_ms               : Length of this vessel's slot. [ms] (type:uint16_t)
         std_interval_ms           : Interval of the standard telemetry (GLOBAL_POSITION_INT, ATTITUDE); 0 for none. [ms] (type:uint16_t)
+        step_mult                 : Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise. (type:uint8_t)
 
         """
-        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms), force_mavlink1=force_mavlink1)
+        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult), force_mavlink1=force_mavlink1)
 
     def oceano_ack_encode(self, target_system: int, target_component: int, msgid: int, ref: int, result: int) -> MAVLink_oceano_ack_message:
         """
@@ -17903,6 +17954,40 @@ class MAVLink(object):
 
         """
         self.send(self.oceano_ack_encode(target_system, target_component, msgid, ref, result), force_mavlink1=force_mavlink1)
+
+    def oceano_telemetry_encode(self, time_boot_ms: int, data: Sequence[int]) -> MAVLink_oceano_telemetry_message:
+        """
+        A vessel's telemetry of one cycle: its status (mode, armed, failsafe,
+        path progress: what a HEARTBEAT and an OCEANO_PATH_ACK would
+        say) and several consecutive samples, the first absolute, the
+        others as residuals against a prediction both ends compute,
+        Rice coded; each measurement at the step of the link plan
+        (coarse) or at full resolution. See dialect/telemetry_codec.py
+        for the layout. Unused trailing bytes are zero and MAVLink 2
+        truncates them off the air.
+
+        time_boot_ms              : Time of the first sample since the vessel booted. [ms] (type:uint32_t)
+        data                      : Packed bit stream. (type:uint8_t)
+
+        """
+        return MAVLink_oceano_telemetry_message(time_boot_ms, data)
+
+    def oceano_telemetry_send(self, time_boot_ms: int, data: Sequence[int], force_mavlink1: bool = False) -> None:
+        """
+        A vessel's telemetry of one cycle: its status (mode, armed, failsafe,
+        path progress: what a HEARTBEAT and an OCEANO_PATH_ACK would
+        say) and several consecutive samples, the first absolute, the
+        others as residuals against a prediction both ends compute,
+        Rice coded; each measurement at the step of the link plan
+        (coarse) or at full resolution. See dialect/telemetry_codec.py
+        for the layout. Unused trailing bytes are zero and MAVLink 2
+        truncates them off the air.
+
+        time_boot_ms              : Time of the first sample since the vessel booted. [ms] (type:uint32_t)
+        data                      : Packed bit stream. (type:uint8_t)
+
+        """
+        self.send(self.oceano_telemetry_encode(time_boot_ms, data), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

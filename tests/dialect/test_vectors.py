@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 
 from dialect import codec, generate
+from dialect import telemetry_codec as tc
+from dialect.messages import Telemetry, VesselSample
 from dialect._generated import oceano as mav
 from dialect.stream import Encoder
 
@@ -35,6 +37,13 @@ def test_python_packs_the_vectors() -> None:
         values = [float("nan") if v is None else v for v in vec["values"]]
         counts = codec.quantize_sample(tuple(values), vec["valid"])
         assert codec.pack_state(counts, vec["valid"]).hex() == vec["hex"]
+    for vec in VECTORS["telemetry"]:
+        samples = tuple(VesselSample(t, *(float("nan") if v is None else v for v in row), valid=valid)
+                        for t, row, valid in zip(vec["times"], vec["values"], vec["valids"]))
+        path = tuple(vec["path"][:3]) + (bool(vec["path"][3]),) if vec["path"] else None
+        frame = Telemetry(samples, tc.Status(vec["mode"], vec["armed"], vec["failsafe"], path), tuple(vec["steps"]),
+                          vec["coarse"])
+        assert bytes(frame.to_mavlink().data).rstrip(b"\0").hex() == vec["hex"], vec["name"]
 
 
 def _c_program() -> str:
@@ -61,8 +70,33 @@ def _c_program() -> str:
         lines.append(f"  {{ const double v[8] = {{{vals}}}; uint8_t s[16]; int bad = -1;"
                      f" if (oceano_pack_state(v, {vec['valid']}, s, &bad) != OCEANO_OK) {{ printf(\"range %d\\n\", bad);"
                      f" }} else hex(s, 16); }}")
+    for k, vec in enumerate(VECTORS["telemetry"]):
+        lines += _c_telemetry(k, vec)
     lines += ["  return 0;", "}"]
     return "\n".join(lines)
+
+
+def _c_telemetry(k: int, vec: dict) -> list[str]:
+    """C lines that pack one OCEANO_TELEMETRY vector with oceano_pack_telemetry and print its data."""
+    n = len(vec["times"])
+    path = vec["path"] or [0, 0, 0, 0]
+    rows = ", ".join("{" + ", ".join("0.0" if v is None else repr(float(v)) for v in row) + "}" for row in vec["values"])
+    return [
+        f"  {{ static const double v[{n}][8] = {{{rows}}};",
+        f"    static const uint32_t t[{n}] = {{{', '.join(f'{x}u' for x in vec['times'])}}};",
+        f"    static const uint8_t valid[{n}] = {{{', '.join(map(str, vec['valids']))}}};",
+        f"    static const uint8_t steps[8] = {{{', '.join(map(str, vec['steps']))}}};",
+        f"    oceano_status_t st = {{{vec['mode']}, {int(vec['armed'])}, {int(vec['failsafe'])}, "
+        f"{int(vec['path'] is not None)}, {int(path[3])}, {path[0]}, {path[1]}, {path[2]}}};",
+        "    uint8_t d[OCEANO_TELEMETRY_BYTES]; int bad = -1;",
+        f"    int len = oceano_pack_telemetry(&st, {n}, t, v, valid, steps, {int(vec['coarse'])}, d, &bad);",
+        f"    if (len < 0) printf(\"error%d_{k}\\n\", len); else hex(d, OCEANO_TELEMETRY_BYTES); }}",
+    ]
+
+
+def _strip(hex_data: str) -> str:
+    """Hex of packed data without its trailing zero bytes (MAVLink 2 truncates them)."""
+    return bytes.fromhex(hex_data).rstrip(b"\0").hex()
 
 
 def test_c_headers_pack_the_same_bytes(tmp_path: Path) -> None:
@@ -77,7 +111,9 @@ def test_c_headers_pack_the_same_bytes(tmp_path: Path) -> None:
                     "-I", str(C_CODEC), str(src), "-o", str(exe), "-lm"], check=True, capture_output=True, text=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
     expected = [v["hex"] for v in VECTORS["frames"]] + [v["hex"] for v in VECTORS["states"]]
-    assert out == expected
+    telemetry = [v["hex"] for v in VECTORS["telemetry"]]
+    assert out[:len(expected)] == expected
+    assert [_strip(h) for h in out[len(expected):]] == telemetry
 
 
 def test_c_codec_refuses_out_of_range(tmp_path: Path) -> None:

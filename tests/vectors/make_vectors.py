@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from dialect import codec
+from dialect import telemetry_codec as tc
+from dialect.budget import realistic_samples
 from dialect.messages import (Guidance, GuidanceMode, LinkPlan, Origin, PathAck, PathWindow, Result,
-                              SampleBatch, UplinkAck, Valid, VesselSample, WINDOW_LAST)
+                              SampleBatch, Telemetry, UplinkAck, Valid, VesselSample, WINDOW_LAST)
 from dialect.stream import Encoder
 
 HERE = Path(__file__).resolve().parent
@@ -41,6 +43,24 @@ def _batch_samples() -> list[VesselSample]:
     return out
 
 
+STEPS = tc.steps_for_sigma((0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005))
+
+
+def telemetry_cases():
+    """OCEANO_TELEMETRY frames: coarse and full, with and without a path, gaps in validity, glitches."""
+    run = realistic_samples(n=12)
+    yield "telemetry_coarse", Telemetry(tuple(run[:5]), tc.Status(10, True, False, (7, 48, 40, True)), STEPS, True)
+    yield "telemetry_full", Telemetry(tuple(run[5:10]), tc.Status(4, False, True, None), STEPS, False)
+    yield "telemetry_partial", Telemetry(tuple(_batch_samples()), tc.Status(15, True, False, (65535, 3, 9, False)),
+                                         STEPS, True)
+    yield "telemetry_one", Telemetry((SAMPLES[4],), tc.Status(0, False, False, None), STEPS, True)
+    glitch = [VesselSample(10 + 2000 * k * k, -500.0 * k, 300.0, -20.0 + 8 * k, 5.0, -20.0 + 10 * k, -3.1 + 1.5 * k,
+                           3.0 * (-1) ** k, 4.0 * (-1) ** k, Valid.ALL) for k in range(4)]
+    yield "telemetry_glitch", Telemetry(tuple(glitch), tc.Status(10, True, True, (1, 0, 0, False)), STEPS, True)
+    yield "telemetry_extreme", Telemetry((SAMPLES[3], SAMPLES[2]),
+                                         tc.Status(31, True, True, None), STEPS, False)
+
+
 def messages():
     yield "sample", SAMPLES[1]
     yield "sample_extreme", SAMPLES[2]
@@ -51,7 +71,9 @@ def messages():
     yield "window", PathWindow(3, 7, 32, pts, WINDOW_LAST)
     yield "path_ack", PathAck(7, 32, 48, 40, Result.ACCEPTED, WINDOW_LAST)
     yield "guidance", Guidance(2, GuidanceMode.DIRECT, 1.5, -2.0, 3.0)
-    yield "link_plan", LinkPlan(2, 11, 5.0, 5, 1.0, 0.3, 0.1, 0.0)
+    yield "link_plan", LinkPlan(2, 11, 5.0, 5, 1.0, 0.3, 0.1, 0.0, step_mult=STEPS)
+    for name, t in telemetry_cases():
+        yield name, t
     yield "ack", UplinkAck(54006, 11, Result.ACCEPTED)
 
 
@@ -73,7 +95,17 @@ def build() -> dict:
             "values": [None if math.isnan(v) else v for v in s.values], "valid": int(s.valid),
             "hex": codec.pack_state(s.counts(), int(s.valid)).hex(),
         })
-    return {"frames": frames, "states": states}
+    telemetry = []
+    for name, t in telemetry_cases():
+        telemetry.append({
+            "name": name, "mode": t.status.mode, "armed": t.status.armed, "failsafe": t.status.failsafe,
+            "path": list(t.status.path) if t.status.path is not None else None,
+            "times": [s.time_boot_ms for s in t.samples],
+            "values": [[None if math.isnan(v) else v for v in s.values] for s in t.samples],
+            "valids": [int(s.valid) for s in t.samples], "steps": list(t.steps), "coarse": t.coarse,
+            "hex": bytes(t.to_mavlink().data).rstrip(b"\0").hex(),
+        })
+    return {"frames": frames, "states": states, "telemetry": telemetry}
 
 
 if __name__ == "__main__":
