@@ -2,8 +2,12 @@
 
 The GCS owns the airtime. Each cycle (1 s by default) starts with the GCS's HEARTBEAT beacon
 and the GCS's uplink slot; then every oceano vessel gets a slot long enough for one cycle of
-its telemetry (sample batches, its HEARTBEAT, acknowledgements) plus a guard time for radio
-turnaround and clock jitter. Standard vessels (stock autopilots) cannot keep to a slot, so their
+its telemetry plus a guard time, the radio's turnaround (a setting: ``guard_s``). A cycle of
+telemetry is one ``OCEANO_TELEMETRY`` frame per batch: the samples at the steps the plan
+gives (tied to the sensors' noise, :func:`dialect.telemetry_codec.steps_for_sigma`) with the
+vessel's status and path progress folded in, so no HEARTBEAT or PATH_ACK is planned for.
+``encoding="batch"`` plans the previous encoding (OCEANO_SAMPLE_BATCH, a HEARTBEAT a second
+and a PATH_ACK a cycle), kept to compare. Standard vessels (stock autopilots) cannot keep to a slot, so their
 expected traffic is reserved as contention airtime. When the requested rate does not fit, the
 plan lengthens batches, then lowers the rate, and says so; when nothing fits it raises
 :class:`LinkPlanError` naming what was asked and what the channel holds.
@@ -19,8 +23,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from dialect import telemetry_codec as tc
 from dialect.budget import BITS_PER_BYTE_8N1, realistic_samples
-from dialect.messages import LinkPlan, SampleBatch
+from dialect.messages import LinkPlan, SampleBatch, Telemetry
 from dialect.stream import Encoder
 
 from .errors import LinkPlanError
@@ -28,6 +33,12 @@ from .errors import LinkPlanError
 HEARTBEAT_BYTES = 21
 PATH_ACK_BYTES = 12 + 14
 SIGNATURE_BYTES = 13
+#: Guard between slots: a half-duplex radio's turnaround from receive to transmit plus the
+#: slot clock's jitter (s). The turnaround is the radio's; set ``guard_s`` for yours.
+DEFAULT_GUARD_S = 0.005
+#: The simulated sensors' 1-sigma noise (m, m/s, m/s^2, rad, rad/s), in sample order.
+DEFAULT_SIGMAS = (0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005)
+DEFAULT_STEPS = tc.steps_for_sigma(DEFAULT_SIGMAS)
 
 
 @dataclass(frozen=True)
@@ -60,6 +71,7 @@ class ChannelPlan:
     utilisation: float
     bytes_per_s: float
     notes: tuple[str, ...] = ()
+    step_mult: tuple[int, ...] = tc.FULL_STEPS
 
     def slot_of(self, sysid: int) -> Slot | None:
         return next((s for s in self.slots if s.sysid == sysid), None)
@@ -69,7 +81,7 @@ class ChannelPlan:
         if slot is None:
             raise LinkPlanError(f"system {sysid} has no slot in plan {self.plan_id}")
         return LinkPlan(sysid, self.plan_id, self.rate_hz, self.batch_len, self.cycle_s, slot.start_s, slot.len_s,
-                        std_interval_s)
+                        std_interval_s, step_mult=self.step_mult)
 
     @property
     def uplink_bytes_per_cycle(self) -> int:
@@ -87,8 +99,24 @@ def batch_frame_bytes(batch_len: int, signed: bool = False) -> int:
     return max(sizes) + (SIGNATURE_BYTES if signed else 0)
 
 
-def _vessel_bytes_per_cycle(cycle_s: float, rate_hz: float, batch_len: int, signed: bool, margin: float) -> float:
+@functools.lru_cache(maxsize=256)
+def telemetry_frame_bytes(batch_len: int, steps: tuple[int, ...] = DEFAULT_STEPS, signed: bool = False) -> int:
+    """Largest OCEANO_TELEMETRY frame of a realistic run in batches of ``batch_len`` at ``steps``,
+    with a path's progress in the status (bytes on the air)."""
+    samples = realistic_samples(n=max(40, 4 * batch_len))
+    enc = Encoder(1, 1)
+    status = tc.Status(10, True, False, (1, 350, 320, False))
+    coarse = steps != tc.FULL_STEPS
+    sizes = [len(enc.encode(Telemetry(tuple(samples[i:i + batch_len]), status, steps, coarse)))
+             for i in range(0, len(samples) - batch_len + 1, batch_len)]
+    return max(sizes) + (SIGNATURE_BYTES if signed else 0)
+
+
+def _vessel_bytes_per_cycle(cycle_s: float, rate_hz: float, batch_len: int, signed: bool, margin: float,
+                            encoding: str, steps: tuple[int, ...]) -> float:
     batches = math.ceil(rate_hz * cycle_s / batch_len - 1e-9)
+    if encoding == "telemetry":
+        return batches * telemetry_frame_bytes(batch_len, steps, signed) * (1.0 + margin)
     extra = SIGNATURE_BYTES if signed else 0
     heartbeats = math.ceil(cycle_s - 1e-9)  # 1 Hz
     # A progress report (PATH_ACK) every cycle keeps the GCS's view of the path fresh.
@@ -98,18 +126,23 @@ def _vessel_bytes_per_cycle(cycle_s: float, rate_hz: float, batch_len: int, sign
 
 
 def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz: float = 5.0,
-                 cycle_s: float = 1.0, uplink_reserve: float = 0.15, guard_s: float = 0.01, margin: float = 0.05,
-                 signed: bool = False, plan_id: int = 1, max_cycle_s: float = 4.0,
-                 min_rate_hz: float = 1.0) -> ChannelPlan:
+                 cycle_s: float = 1.0, uplink_reserve: float = 0.15, guard_s: float = DEFAULT_GUARD_S,
+                 margin: float = 0.05, signed: bool = False, plan_id: int = 1, max_cycle_s: float = 4.0,
+                 min_rate_hz: float = 1.0, steps: tuple[int, ...] = DEFAULT_STEPS,
+                 encoding: str = "telemetry") -> ChannelPlan:
     """Plan the channel for ``vessels``.
 
-    Every oceano vessel sends one batch of ``rate_hz * cycle_s`` samples per cycle in its slot.
-    When that does not fit, the cycle is lengthened (longer batches: less overhead, more
-    latency) up to ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``.
+    Every oceano vessel sends one batch of ``rate_hz * cycle_s`` samples per cycle in its slot,
+    at the step multiples ``steps`` (``FULL_STEPS``: full resolution). When that does not fit,
+    the cycle is lengthened (longer batches: less overhead, more latency) up to
+    ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``.
     """
-    if baud <= 0 or not 0 <= uplink_reserve < 1 or cycle_s <= 0 or rate_hz <= 0:
-        raise LinkPlanError(f"baud={baud}, rate_hz={rate_hz}, uplink_reserve={uplink_reserve}, cycle_s={cycle_s}: "
-                            "need baud > 0, rate > 0, reserve in [0, 1), cycle > 0")
+    if baud <= 0 or not 0 <= uplink_reserve < 1 or cycle_s <= 0 or rate_hz <= 0 or guard_s < 0:
+        raise LinkPlanError(f"baud={baud}, rate_hz={rate_hz}, uplink_reserve={uplink_reserve}, cycle_s={cycle_s}, "
+                            f"guard_s={guard_s}: need baud > 0, rate > 0, reserve in [0, 1), cycle > 0, guard >= 0")
+    if encoding not in ("telemetry", "batch"):
+        raise LinkPlanError(f"encoding={encoding!r}: need 'telemetry' or 'batch'")
+    steps = tc.check_steps(steps)
     bps = baud / BITS_PER_BYTE_8N1
     oceano = sorted(v.sysid for v in vessels if v.kind == "oceano")
     contention_per_s = sum(v.standard_bytes_per_s for v in vessels if v.kind != "oceano") / bps
@@ -121,7 +154,7 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
         cycle = cycle_s
         while cycle <= max_cycle_s + 1e-9:
             batch = max(1, round(rate * cycle))
-            per = _vessel_bytes_per_cycle(cycle, rate, batch, signed, margin) / bps + guard_s
+            per = _vessel_bytes_per_cycle(cycle, rate, batch, signed, margin, encoding, steps) / bps + guard_s
             need = uplink_reserve * cycle + contention_per_s * cycle + per * len(oceano)
             tried.append(f"{rate:g} Hz, {cycle:g} s cycle: {need / cycle:.0%}")
             if need <= cycle and batch <= 255:
@@ -145,11 +178,11 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
         slots.append(Slot(sysid, round(start, 3), round(per - guard_s, 3)))
         start += per
     return ChannelPlan(plan_id, cycle, rate, batch, gcs_slot, tuple(slots), contention_per_s * cycle,
-                       need / cycle, bps, tuple(notes))
+                       need / cycle, bps, tuple(notes), steps if encoding == "telemetry" else tc.FULL_STEPS)
 
 
 def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = False, max_cycle_s: float = 4.0,
-                  min_rate_hz: float = 1.0) -> None:
+                  min_rate_hz: float = 1.0, steps: tuple[int, ...] = DEFAULT_STEPS) -> None:
     """Price every batch length a plan of these settings may choose, ahead of the first plan.
 
     :func:`batch_frame_bytes` packs a realistic run the first time it sees a length (1-2 ms
@@ -159,10 +192,10 @@ def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = 
     """
     try:
         plan_channel([VesselTraffic(1)], baud=1, rate_hz=rate_hz, cycle_s=cycle_s, signed=signed,
-                     max_cycle_s=max_cycle_s, min_rate_hz=min_rate_hz)
+                     max_cycle_s=max_cycle_s, min_rate_hz=min_rate_hz, steps=steps)
     except LinkPlanError:
         pass
 
 
-__all__ = ["ChannelPlan", "LinkPlanError", "Slot", "VesselTraffic", "batch_frame_bytes", "plan_channel",
-           "price_batches"]
+__all__ = ["ChannelPlan", "DEFAULT_GUARD_S", "DEFAULT_SIGMAS", "DEFAULT_STEPS", "LinkPlanError", "Slot",
+           "VesselTraffic", "batch_frame_bytes", "plan_channel", "price_batches", "telemetry_frame_bytes"]

@@ -47,7 +47,7 @@ from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
 from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
-from . import durability, paths
+from . import downlink, durability, paths
 from .channel import Channel
 from .keys import FleetKeys
 from .commands import CommandError, validate
@@ -70,6 +70,7 @@ class GcsCore:
                  signing_key: bytes | None = None, vessel_keys: Mapping[int, bytes] | None = None,
                  wall: Callable[[], float] | None = None) -> None:
         self.config = config
+        self._steps = config.steps  # of every plan the core makes: the telemetry it decodes
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
         self.fusion = fusion or Fusion()
         self.vessels: dict[int, Vessel] = {}
@@ -300,9 +301,15 @@ class GcsCore:
                 v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
                 v.system_status = msg.system_status
                 v.mav_type = msg.type
-            elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH):
-                value = dm.from_mavlink(msg)
-                samples = value.samples if isinstance(value, dm.SampleBatch) else (value,)
+            elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH,
+                           mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY):
+                if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
+                    value = dm.Telemetry.from_mavlink(msg, self._steps)
+                    if downlink.apply_status(v, value, now_s):
+                        self.dirty.add(vid)
+                else:
+                    value = dm.from_mavlink(msg)
+                samples = value.samples if isinstance(value, (dm.SampleBatch, dm.Telemetry)) else (value,)
                 first = samples[0].time_boot_ms
                 if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
                     self.fusion.reset(vid)  # the vessel rebooted: its clock started again
@@ -453,7 +460,7 @@ class GcsCore:
         c = self.config
         return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
                             uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
-                            plan_id=plan_id)
+                            plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding)
 
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])

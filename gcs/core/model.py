@@ -13,9 +13,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from dialect.telemetry_codec import FULL_STEPS, steps_for_sigma
 from planner import GeoOrigin, VehicleLimits
 
 from ..fusion import FusedState
+from ..linkplan import DEFAULT_GUARD_S, DEFAULT_SIGMAS
 from ..uplink import CommandUplink, UplinkTiming
 from ..vessel_id import STRIDE, describe
 from .mission import MissionSettings, MissionUplink
@@ -100,6 +102,20 @@ class CoreConfig:
     max_path_m: float = 50_000.0  # an operator's path, at most (m)
     max_points: int = 50_000  # sub-waypoints of one path, at most
     geofence: object = None  # shapely (Multi)Polygon in the local frame: paths must stay inside
+    #: The channel: the radio's turnaround between slots (s), the boats' sensor noise (1 sigma, sample
+    #: order: m, m/s, m/s^2, rad, rad/s) that sets the telemetry's steps (``step_fraction`` of it; 0:
+    #: full resolution), and the downlink encoding planned for ("telemetry", or "batch" as before).
+    guard_s: float = DEFAULT_GUARD_S
+    sensor_sigmas: tuple[float, ...] = DEFAULT_SIGMAS
+    step_fraction: float = 0.25
+    encoding: str = "telemetry"
+
+    @property
+    def steps(self) -> tuple[int, ...]:
+        """Step multiples of the coarse telemetry (:func:`dialect.telemetry_codec.steps_for_sigma`)."""
+        if not self.step_fraction:
+            return FULL_STEPS
+        return steps_for_sigma(self.sensor_sigmas, self.step_fraction)
 
     @property
     def missions(self) -> MissionSettings:

@@ -77,6 +77,11 @@ class VehicleConfig:
         at least ``signing_max_lead_s``: then a timestamp that led by up to that much cannot
         keep a newly started stream of the genuine GCS out. Without a clock pymavlink's 60 s
         apply (the newest accepted timestamp is then the only reference).
+    downlink : str
+        ``"telemetry"``: OCEANO_TELEMETRY frames that carry the status (mode, arming, path
+        progress); under a link plan they stand for the HEARTBEAT, the progress PATH_ACK and
+        the answer to an accepted window, which then stay off the radio. ``"batch"``: OCEANO_SAMPLE_BATCH with HEARTBEAT and PATH_ACK
+        (the encoding before it, kept to compare).
     """
 
     baud: float = 9600.0
@@ -100,8 +105,11 @@ class VehicleConfig:
     link_time_scale: float = 1.0
     signing_max_lead_s: float | None = 10.0
     signing_window_s: float = 10.0
+    downlink: str = "telemetry"
 
     def __post_init__(self) -> None:
+        if self.downlink not in ("telemetry", "batch"):
+            raise SimulatorParameterError(f"VehicleConfig.downlink = {self.downlink!r}: need 'telemetry' or 'batch'")
         for name in ("baud", "free_rate_hz", "link_time_scale", "heartbeat_interval_s", "origin_interval_s",
                      "progress_interval_s", "mission_item_timeout_s", "spacing_m"):
             if not getattr(self, name) > 0:

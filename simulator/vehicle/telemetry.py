@@ -3,11 +3,14 @@
 Builders of the HEARTBEAT (an ArduPilot Rover boat: ``MAV_TYPE_SURFACE_BOAT`` with Rover mode
 numbers), the standard streams and the messages clients request (GLOBAL_POSITION_INT, ATTITUDE,
 SYS_STATUS, MISSION_CURRENT, GPS_RAW_INT, VFR_HUD, AUTOPILOT_VERSION, HOME_POSITION,
-GPS_GLOBAL_ORIGIN), the oceano PATH_ACK progress report and the oceano sample batches.
-:class:`Telemetry` decides when each periodic message is due (heartbeat at 1 Hz, streams at
-their interval or the link plan's, the origin report until the GCS sets one, progress once per
-cycle under a link plan) and hands it to the :class:`~simulator.vehicle.transmitter.Transmitter`,
-keyed so that a newer value replaces a queued older one.
+GPS_GLOBAL_ORIGIN), the oceano PATH_ACK progress report and the oceano telemetry frames
+(``OCEANO_TELEMETRY``: samples at the link plan's steps with the status folded in, or the
+older OCEANO_SAMPLE_BATCH with ``downlink="batch"``). :class:`Telemetry` decides when each
+periodic message is due (heartbeat at 1 Hz, streams at their interval or the link plan's, the
+origin report until the GCS sets one, progress once per cycle under a link plan) and hands it
+to the :class:`~simulator.vehicle.transmitter.Transmitter`, keyed so that a newer value
+replaces a queued older one. With telemetry frames the status they carry replaces the
+HEARTBEAT, the PATH_ACK progress report and the answer to an accepted window under a link plan.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from typing import TYPE_CHECKING
 
 from dialect._generated import oceano as mav
 from dialect.angles import wrap_angle
-from dialect.messages import Origin, PathAck, Result, VesselSample, WINDOW_LAST, split_batches
+from dialect import telemetry_codec as tc
+from dialect.messages import Origin, PathAck, Result, Telemetry as TelemetryFrame, VesselSample, WINDOW_LAST, split_batches
 from dialect.modes import RoverMode
 from dialect.stream import Frame
 from simulator.sensors import SensorReading
@@ -138,9 +142,27 @@ class Telemetry:
         self._samples.append(VesselSample.from_readings(self.time_boot_ms(reading.t_s), vals, reading.valid))
         batch_len = plan.batch_len if plan is not None else self.config.free_batch_len
         if len(self._samples) >= batch_len:
-            for batch in split_batches(self._samples, batch_len):
-                self.tx.queue(batch.to_mavlink())
+            if self.config.downlink == "batch":
+                for batch in split_batches(self._samples, batch_len):
+                    self.tx.queue(batch.to_mavlink())
+            else:
+                steps = plan.step_mult if plan is not None else tc.FULL_STEPS
+                self.tx.queue(_LiveFrame(self, tuple(self._samples), steps))
             self._samples = []
+
+    def status(self) -> tc.Status:
+        """What the telemetry frame says of the boat: its HEARTBEAT's facts and its path progress."""
+        helm = self.helm
+        ack = self.path_ack(Result.ACCEPTED)
+        path = (ack.path_id, ack.held_end, ack.current_index, bool(ack.flags & WINDOW_LAST)) if ack.path_id else None
+        return tc.Status(int(helm.mode), bool(helm.armed), bool(helm.follower.failsafe), path)
+
+    @property
+    def folds_status(self) -> bool:
+        """Whether the telemetry frames' status stands for the HEARTBEAT, the progress PATH_ACK and
+        the answer to an accepted window: under a link plan, whose slots hold one frame a batch."""
+        return (self.config.downlink == "telemetry" and not self.config.standard_only
+                and self.schedule.plan is not None)
 
     def path_ack(self, result: Result, ev: Frame | None = None) -> PathAck:
         """PATH_ACK for the oceano path held (all zero when none): to ``ev``'s sender, or the GCS."""
@@ -204,7 +226,7 @@ class Telemetry:
         """Queue what is due at ``now_s``."""
         cfg = self.config
         tx = self.tx
-        if self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
+        if not self.folds_status and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
             tx.queue(self.heartbeat(), key="heartbeat")
         for msgid in STANDARD_STREAMS:
             if self._due(msgid, now_s, self.stream_interval_s(msgid)):
@@ -214,7 +236,7 @@ class Telemetry:
         origin = self.frame.origin
         if not self.frame.from_gcs and self._due("origin", now_s, cfg.origin_interval_s):
             tx.queue(Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink(), key="origin")
-        if self.helm.following is Following.PATH:
+        if self.helm.following is Following.PATH and not self.folds_status:
             cycle_start = self.schedule.cycle_start(now_s)
             if cycle_start is not None:
                 # Cycles are told apart by their start time: a beacon restarts the count.
@@ -287,6 +309,20 @@ class Telemetry:
                 int(round(origin.lat_deg * 1e7)), int(round(origin.lon_deg * 1e7)),
                 int(round(origin.alt_m * 1000)), int(round((now_s - self.boot_s) * 1e6)))
         raise KeyError(msgid)
+
+
+class _LiveFrame:
+    """A telemetry frame whose status is read when it goes on the air, not when it was queued:
+    a window received while the frame waited for the slot is answered in it."""
+
+    __slots__ = ("_telemetry", "_samples", "_steps")
+
+    def __init__(self, telemetry: Telemetry, samples: tuple[VesselSample, ...], steps: tuple[int, ...]) -> None:
+        self._telemetry, self._samples, self._steps = telemetry, samples, steps
+
+    def pack(self, mav_obj) -> bytes:
+        frame = TelemetryFrame(self._samples, self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS)
+        return frame.to_mavlink().pack(mav_obj)
 
 
 __all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heading_cdeg", "heartbeat_message",

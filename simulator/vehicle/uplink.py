@@ -73,6 +73,8 @@ class OceanoUplink:
         self.tx.queue(UplinkAck(msgid, ref, result, ev.sysid, ev.compid).to_mavlink(), ack=True)
 
     def _path_ack(self, ev: Frame, result: Result) -> None:
+        if result is Result.ACCEPTED and self.telemetry.folds_status:
+            return  # the next telemetry frame's status answers it, in the boat's slot
         self.tx.queue(self.telemetry.path_ack(result, ev).to_mavlink(), ack=True)
 
     def _on_origin(self, ev: Frame) -> None:

@@ -44,6 +44,8 @@ def test_a_fleet_found_at_once_is_planned_a_few_times_and_the_cycle_sends_the_la
     assert len(core.plans[0].slots) < N
     actions = core.tick(0.5)
     assert len(core.plans[0].slots) == N  # planned before the cycle that sends the plan
+    for t in (1.5, 2.5):  # the origins go first: a 1 s cycle's uplink slot holds ~65 of them
+        actions += core.tick(t)
     sent = [f for a in actions if isinstance(a, Send)
             for f in FrameParser(datagram=True).feed(a.data) if isinstance(f, Frame)]
     plans = {f.message.plan_id for f in sent if f.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN}
@@ -141,6 +143,6 @@ def test_a_vessel_that_signs_its_telemetry_gets_a_slot_that_holds_the_signatures
 
     plain, signed = plan(False), plan(True)
     assert [s.sysid for s in signed.slots] == [1, 2] and signed.plan_id == plain.plan_id
-    # per cycle a batch, a heartbeat and a progress report, 13 signature bytes each (+5 % margin)
+    # per cycle one telemetry frame (status folded in), 13 signature bytes (+5 % margin)
     for s, p in zip(signed.slots, plain.slots):
-        assert s.len_s - p.len_s == pytest.approx(3 * 13 * 1.05 / 960, abs=1.5e-3)
+        assert s.len_s - p.len_s == pytest.approx(13 * 1.05 / 960, abs=1.5e-3)

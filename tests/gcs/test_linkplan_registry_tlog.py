@@ -9,7 +9,8 @@ import pytest
 from dialect.stream import Encoder
 from dialect._generated import oceano as mav
 from gcs.config import ConfigError, config_from_dict, load_config
-from gcs.linkplan import LinkPlanError, VesselTraffic, batch_frame_bytes, plan_channel, price_batches
+from gcs.linkplan import (DEFAULT_STEPS, LinkPlanError, VesselTraffic, plan_channel, price_batches,
+                          telemetry_frame_bytes)
 from gcs.registry import DuplicateSysid, Registry, VesselLost
 from gcs.tlog import TlogError, TlogWriter, read_tlog
 from gcs.link.urls import LinkUrlError, parse_url
@@ -23,14 +24,24 @@ def test_plan_fits_the_cycle_and_slots_do_not_overlap(n: int) -> None:
     for (a0, a1), (b0, b1) in zip(edges, edges[1:]):
         assert a1 <= b0 + 1e-9
     assert edges[-1][1] <= plan.cycle_s + 1e-9
-    # A slot holds the vessel's batch frame with room to spare.
-    per_frame_s = batch_frame_bytes(plan.batch_len) * 10 / 9600
+    # A slot holds the vessel's telemetry frame (status and samples at the plan's steps) with room to spare.
+    per_frame_s = telemetry_frame_bytes(plan.batch_len, plan.step_mult) * 10 / 9600
     assert all(s.len_s >= per_frame_s for s in plan.slots)
 
 
-def test_eight_boats_at_5_hz_fit_by_lengthening_the_cycle() -> None:
-    plan = plan_channel([VesselTraffic(i) for i in range(1, 9)], rate_hz=5.0)
+def test_thirteen_boats_at_5_hz_fit_by_lengthening_the_cycle() -> None:
+    plan = plan_channel([VesselTraffic(i) for i in range(1, 14)], rate_hz=5.0)
     assert plan.rate_hz == 5.0 and plan.cycle_s > 1.0 and plan.notes
+
+
+def test_twelve_boats_at_5_hz_in_a_1_s_cycle_unsigned_and_ten_signed() -> None:
+    """The issue's target on 9600 8N1 with 15 % uplink reserve; the old encoding held 6."""
+    for n, signed in ((12, False), (10, True)):
+        plan = plan_channel([VesselTraffic(i) for i in range(1, n + 1)], signed=signed)
+        assert (plan.rate_hz, plan.cycle_s, len(plan.slots)) == (5.0, 1.0, n)
+        assert plan.utilisation <= 1.0 and plan.step_mult == DEFAULT_STEPS
+    old = plan_channel([VesselTraffic(i) for i in range(1, 8)], encoding="batch", guard_s=0.01)
+    assert old.cycle_s > 1.0 and old.step_mult == (1,) * 8
 
 
 def test_plan_that_cannot_fit_names_what_was_tried() -> None:
@@ -115,13 +126,13 @@ def test_config_errors_name_file_and_key(tmp_path: Path) -> None:
 
 
 def test_batches_priced_at_start_up_leave_no_packing_for_the_first_plans() -> None:
-    batch_frame_bytes.cache_clear()
+    telemetry_frame_bytes.cache_clear()
     price_batches(5.0, 1.0)
-    priced = batch_frame_bytes.cache_info().misses
+    priced = telemetry_frame_bytes.cache_info().misses
     assert priced >= 4  # 5, 10, 15, 20 samples at least
     for n in (1, 3, 9, 40, 250):  # from one vessel to far more than the channel holds
         try:
             plan_channel([VesselTraffic(i + 1) for i in range(n)], rate_hz=5.0, cycle_s=1.0)
         except LinkPlanError:
             pass
-    assert batch_frame_bytes.cache_info().misses == priced
+    assert telemetry_frame_bytes.cache_info().misses == priced

@@ -9,6 +9,7 @@ import pytest
 
 from dialect._generated import oceano as mav
 from dialect.messages import (
+    Telemetry,
     WINDOW_LAST,
     WINDOW_NEW_PATH,
     Guidance,
@@ -78,6 +79,11 @@ class Bench:
 
 def _of(frames, name):
     return [(t, f.message) for t, f in frames if f.message.get_type() == name]
+
+
+def _telemetry(frames):
+    """The OCEANO_TELEMETRY frames, decoded (at full resolution: these plans give no steps)."""
+    return [Telemetry.from_mavlink(m) for _, m in _of(frames, "OCEANO_TELEMETRY")]
 
 
 def _acks(frames, command):
@@ -248,11 +254,13 @@ def test_link_plan_frames_only_inside_the_slot_with_airtime():
     acks = [UplinkAck.from_mavlink(m) for _, m in _of(frames, "OCEANO_ACK")]
     assert (acks[0].msgid, acks[0].ref, acks[0].result) == (54006, 42, Result.ACCEPTED)
     assert _acks(frames, 31010) == [mav.MAV_RESULT_UNSUPPORTED]
-    assert len(_of(frames, "OCEANO_PATH_ACK")) >= 1 + 8  # the answer, then one report per cycle
+    # Under the plan the telemetry frames' status answers the window and reports progress.
+    assert not _of(frames, "OCEANO_PATH_ACK") and not _of(frames, "HEARTBEAT")
     # Slots after the last beacon (t = 6.0) are still used.
     assert any(t > 9.0 for t, _ in frames)
-    batches = [SampleBatch.from_mavlink(m) for _, m in _of(frames, "OCEANO_SAMPLE_BATCH")]
+    batches = _telemetry(frames)
     assert len(batches) >= 9 and all(len(bt.samples) == 5 for bt in batches)
+    assert batches[-1].status.path == (5, 10, batches[-1].status.path[2], False)
 
 
 def test_link_plan_rate_and_batch_length_and_queue_for_the_next_slot():
@@ -262,14 +270,15 @@ def test_link_plan_rate_and_batch_length_and_queue_for_the_next_slot():
                     std_interval_s=0.0)
     b.send(plan.to_mavlink())
     frames = b.run(20.0, dt_s=0.002, beacon_s=2.0)
-    batches = [SampleBatch.from_mavlink(m) for _, m in _of(frames, "OCEANO_SAMPLE_BATCH")]
+    batches = _telemetry(frames)
     assert len(batches) >= 3
     for bt in batches:
         assert len(bt.samples) == 10
         dt = np.diff([s.time_boot_ms for s in bt.samples])
         assert np.all(dt == 400)
     assert not _of(frames, "GLOBAL_POSITION_INT")  # std_interval_s = 0 under this plan
-    assert len(_of(frames, "HEARTBEAT")) >= 8
+    assert not _of(frames, "HEARTBEAT")  # under the plan the telemetry's status stands for it
+    assert all(bt.status.mode == int(b.core.helm.mode) for bt in batches)
     for t, f in frames:
         phase = t % 2.0
         assert 1.0 - 1e-6 <= phase and phase + _air(f) <= 1.3 + 1e-6
@@ -301,7 +310,7 @@ def test_coarse_polling_with_a_horizon_still_keeps_to_the_slot():
         b.sim.advance_to(t)
         frames += [(t, len(f)) for f in b.core.poll(t, horizon_s=0.1)]
         t = round(t + 0.1, 9)
-    assert len(frames) >= 20
+    assert len(frames) >= 9
     per_cycle: dict[int, float] = {}
     for t, n in frames:
         assert 0.4 - 1e-6 <= t % 1.0 < 0.7  # polled at most one horizon before the slot
@@ -314,7 +323,7 @@ def test_free_running_boat_paces_frames_by_airtime():
     frames = b.run(5.0, dt_s=0.001)
     for (t0, f0), (t1, _) in zip(frames, frames[1:]):
         assert t1 - t0 >= max(_air(f0), 0.002) - 1e-6
-    batches = [SampleBatch.from_mavlink(m) for _, m in _of(frames, "OCEANO_SAMPLE_BATCH")]
+    batches = _telemetry(frames)
     assert len(batches) == 5 and all(len(bt.samples) == 5 for bt in batches)
 
 
@@ -389,7 +398,7 @@ def test_origin_report_until_the_gcs_sets_one_and_samples_follow_it():
     acks = [UplinkAck.from_mavlink(m) for _, m in _of(frames, "OCEANO_ACK")]
     assert [(a.msgid, a.ref, a.result) for a in acks] == [(54002, 0, Result.ACCEPTED)]
     assert not _of(frames, "OCEANO_ORIGIN")
-    batch = SampleBatch.from_mavlink(_of(frames, "OCEANO_SAMPLE_BATCH")[-1][1])
+    batch = _telemetry(frames)[-1]
     ys = [s.y_m for s in batch.samples if not math.isnan(s.y_m)]
     assert np.mean(ys) == pytest.approx(-100.0, abs=2.0)
 
