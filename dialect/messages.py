@@ -440,6 +440,35 @@ class LinkPlan:
 
 
 @dataclass(frozen=True, slots=True)
+class JoinWindow:
+    """Where vessels without a slot may ask for one this cycle, and who has been given one.
+
+    Times are seconds from the start of the cycle (the beacon); ``minislots`` 0: no window.
+    """
+
+    plan_id: int
+    start_s: float
+    minislots: int
+    minislot_s: float
+    joined: tuple[int, ...] = ()
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_join_window_message:
+        if len(self.joined) > 32:
+            raise DialectRangeError("joined", len(self.joined), "at most 32 system ids")
+        ids = bytes(_check_int(f"joined[{i}]", s, 1, 255) for i, s in enumerate(self.joined))
+        return mav.MAVLink_oceano_join_window_message(
+            0, 0, _check_int("plan_id", self.plan_id, 0, 65535), _quantize_int("start_s", self.start_s, 1e-3, 0, 65535),
+            _check_int("minislots", self.minislots, 0, 255), _quantize_int("minislot_s", self.minislot_s, 1e-3, 0, 255),
+            ids.ljust(32, b"\0"))
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_join_window_message) -> JoinWindow:
+        raw = bytes(msg.joined)
+        ids = tuple(raw[:raw.index(0)] if 0 in raw else raw)
+        return cls(msg.plan_id, msg.start_ms * 1e-3, msg.minislots, msg.minislot_ms * 1e-3, ids)
+
+
+@dataclass(frozen=True, slots=True)
 class UplinkAck:
     """A vessel's answer to an origin, guidance or link-plan message."""
 
@@ -477,12 +506,13 @@ _FROM_MAVLINK = {
     mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN: LinkPlan.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_ACK: UplinkAck.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY: Telemetry.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW: JoinWindow.from_mavlink,
 }
 
 OCEANO_MESSAGE_IDS = frozenset(_FROM_MAVLINK)
 """Message ids of the oceano dialect (everything else is ``common.xml``)."""
 
-OceanoMessage = VesselSample | SampleBatch | Telemetry | Origin | PathWindow | PathAck | Guidance | LinkPlan | UplinkAck
+OceanoMessage = VesselSample | SampleBatch | Telemetry | Origin | PathWindow | PathAck | Guidance | LinkPlan | JoinWindow | UplinkAck
 
 
 def from_mavlink(msg: mav.MAVLink_message) -> OceanoMessage | None:

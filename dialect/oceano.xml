@@ -120,5 +120,15 @@
       <field type="uint32_t" name="time_boot_ms" units="ms">Time of the first sample since the vessel booted.</field>
       <field type="uint8_t[248]" name="data">Packed bit stream.</field>
     </message>
+    <message id="54009" name="OCEANO_JOIN_WINDOW">
+      <description>Sent by the GCS right after its beacon (the HEARTBEAT that starts a cycle): where in this cycle vessels without a slot may ask for one, and which vessels it has heard and given a slot (their OCEANO_LINK_PLAN is on its way: they stop asking). A vessel without a slot sends its HEARTBEAT in one minislot of the window, chosen at random after a random number of windows (binary exponential backoff).</description>
+      <field type="uint8_t" name="target_system">0: every vessel.</field>
+      <field type="uint8_t" name="target_component">0: every component.</field>
+      <field type="uint16_t" name="plan_id">The plan in force on the channel.</field>
+      <field type="uint16_t" name="start_ms" units="ms">Start of the window from the start of the cycle.</field>
+      <field type="uint8_t" name="minislots">Number of minislots in the window (0: no window this cycle).</field>
+      <field type="uint8_t" name="minislot_ms" units="ms">Length of a minislot.</field>
+      <field type="uint8_t[32]" name="joined">System ids given a slot that have not yet confirmed it (0 ends the list).</field>
+    </message>
   </messages>
 </mavlink>

@@ -72,6 +72,15 @@ class ChannelPlan:
     bytes_per_s: float
     notes: tuple[str, ...] = ()
     step_mult: tuple[int, ...] = tc.FULL_STEPS
+    guard_s: float = DEFAULT_GUARD_S
+
+    @property
+    def free_from_s(self) -> float:
+        """Where the cycle's unplanned tail starts (after the last slot and its guard)."""
+        if not self.slots:
+            return self.gcs_slot_s - HEARTBEAT_BYTES / self.bytes_per_s
+        last = self.slots[-1]
+        return last.start_s + last.len_s + self.guard_s
 
     def slot_of(self, sysid: int) -> Slot | None:
         return next((s for s in self.slots if s.sysid == sysid), None)
@@ -85,8 +94,8 @@ class ChannelPlan:
 
     @property
     def uplink_bytes_per_cycle(self) -> int:
-        """Bytes the GCS may send in its slot after the beacon."""
-        return max(0, int(self.gcs_slot_s * self.bytes_per_s) - HEARTBEAT_BYTES)
+        """Bytes the GCS may send in its slot after the beacon (a guard before the first vessel's)."""
+        return max(0, int((self.gcs_slot_s - self.guard_s) * self.bytes_per_s) - HEARTBEAT_BYTES)
 
 
 @functools.lru_cache(maxsize=64)
@@ -129,13 +138,15 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
                  cycle_s: float = 1.0, uplink_reserve: float = 0.15, guard_s: float = DEFAULT_GUARD_S,
                  margin: float = 0.05, signed: bool = False, plan_id: int = 1, max_cycle_s: float = 4.0,
                  min_rate_hz: float = 1.0, steps: tuple[int, ...] = DEFAULT_STEPS,
-                 encoding: str = "telemetry") -> ChannelPlan:
+                 encoding: str = "telemetry", order: Sequence[int] = ()) -> ChannelPlan:
     """Plan the channel for ``vessels``.
 
     Every oceano vessel sends one batch of ``rate_hz * cycle_s`` samples per cycle in its slot,
     at the step multiples ``steps`` (``FULL_STEPS``: full resolution). When that does not fit,
     the cycle is lengthened (longer batches: less overhead, more latency) up to
-    ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``.
+    ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``. Slots follow ``order``
+    (the previous plan's), then the new vessels by system id: a vessel that joins then changes
+    no other vessel's slot, and only it needs a new OCEANO_LINK_PLAN.
     """
     if baud <= 0 or not 0 <= uplink_reserve < 1 or cycle_s <= 0 or rate_hz <= 0 or guard_s < 0:
         raise LinkPlanError(f"baud={baud}, rate_hz={rate_hz}, uplink_reserve={uplink_reserve}, cycle_s={cycle_s}, "
@@ -144,7 +155,9 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
         raise LinkPlanError(f"encoding={encoding!r}: need 'telemetry' or 'batch'")
     steps = tc.check_steps(steps)
     bps = baud / BITS_PER_BYTE_8N1
-    oceano = sorted(v.sysid for v in vessels if v.kind == "oceano")
+    present = {v.sysid for v in vessels if v.kind == "oceano"}
+    kept = list(dict.fromkeys(s for s in order if s in present))
+    oceano = kept + sorted(present - set(kept))
     contention_per_s = sum(v.standard_bytes_per_s for v in vessels if v.kind != "oceano") / bps
     notes: list[str] = []
     tried = []
@@ -173,12 +186,15 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
                      f"{cycle:g} s cycle (batches of {batch})")
     gcs_slot = uplink_reserve * cycle
     slots = []
-    start = gcs_slot
+    # Vessels time their slots from the end of the beacon, which opens the GCS's slot: the first
+    # vessel slot starts the beacon's airtime earlier than the GCS slot's end, and the last one
+    # ends before the next beacon.
+    start = gcs_slot - HEARTBEAT_BYTES / bps
     for sysid in oceano:
         slots.append(Slot(sysid, round(start, 3), round(per - guard_s, 3)))
         start += per
     return ChannelPlan(plan_id, cycle, rate, batch, gcs_slot, tuple(slots), contention_per_s * cycle,
-                       need / cycle, bps, tuple(notes), steps if encoding == "telemetry" else tc.FULL_STEPS)
+                       need / cycle, bps, tuple(notes), steps if encoding == "telemetry" else tc.FULL_STEPS, guard_s)
 
 
 def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = False, max_cycle_s: float = 4.0,

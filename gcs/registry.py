@@ -11,6 +11,8 @@ relay).
 
 from __future__ import annotations
 
+import math
+
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -63,6 +65,7 @@ class VesselRecord:
     seq_backwards: int = 0
     last_seq: int | None = None
     duplicate: bool = False
+    hold_until_s: float = -math.inf  # joining: not declared lost before this
     _addr_seen: dict = field(default_factory=dict, repr=False)
     _backwards_at: deque = field(default_factory=lambda: deque(maxlen=8), repr=False)
 
@@ -95,6 +98,12 @@ class Registry:
 
     def forget(self, vid: int) -> None:
         self.vessels.pop(vid, None)
+
+    def hold(self, vid: int, until_s: float) -> None:
+        """Do not declare ``vid`` lost before ``until_s``: it is joining, and waits in silence for its slot."""
+        rec = self.vessels.get(vid)
+        if rec is not None:
+            rec.hold_until_s = until_s
 
     def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
              kind: str = "oceano") -> list[RegistryEvent]:
@@ -150,7 +159,7 @@ class Registry:
         gone = []
         for rec in self.vessels.values():
             silent = now_s - rec.last_seen_s
-            if not rec.lost and silent > self.lost_after_s:
+            if not rec.lost and silent > self.lost_after_s and now_s >= rec.hold_until_s:
                 rec.lost = True
                 events.append(VesselLost(rec.vid, silent))
             if silent > max(self.retain_s, self.lost_after_s):

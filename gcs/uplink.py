@@ -174,12 +174,15 @@ class PathUplink(MissionBook):
     def details(self) -> dict:
         return {}
 
-    def next_frame(self, now_s: float, cycle_s: float, airtime_s: float) -> tuple[PathWindow | None,
-                                                                                   list[UplinkFailed]]:
-        """The window to send now, if any (a new one, or a retry after a timeout)."""
+    def next_frame(self, now_s: float, cycle_s: float, airtime_s: float, max_points: int | None = None
+                   ) -> tuple[PathWindow | None, list[UplinkFailed]]:
+        """The window to send now, if any (a new one, or a retry after a timeout), of at most
+        ``max_points`` points (what the GCS slot has room for; a retry that is longer waits)."""
         events: list[UplinkFailed] = []
         if self._outstanding is not None:
             if now_s - self._sent_at < self.timing.timeout(cycle_s, airtime_s):
+                return None, events
+            if max_points is not None and len(self._outstanding.points) > max_points:
                 return None, events
             if self._retries >= self.timing.max_retries:
                 self.failures += 1
@@ -206,7 +209,7 @@ class PathUplink(MissionBook):
         if self.held_end - self.current_index >= self.lookahead_points:
             return None, events
         first = self.held_end
-        end = min(first + self.window_points, self.total)
+        end = min(first + min(self.window_points, max_points or self.window_points), self.total)
         flags = (WINDOW_NEW_PATH if first == self.held_first and self.windows_acked == 0 else 0) | (
             WINDOW_LAST if end == self.total else 0)
         self._outstanding = PathWindow(self.sysid, self.path_id, first, self.points[first:end], flags)

@@ -6387,6 +6387,7 @@ MAVLINK_MSG_ID_OCEANO_GUIDANCE = 54005
 MAVLINK_MSG_ID_OCEANO_LINK_PLAN = 54006
 MAVLINK_MSG_ID_OCEANO_ACK = 54007
 MAVLINK_MSG_ID_OCEANO_TELEMETRY = 54008
+MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW = 54009
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -7005,6 +7006,56 @@ class MAVLink_oceano_telemetry_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_oceano_telemetry_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_oceano_join_window_message(MAVLink_message):
+    """
+    Sent by the GCS right after its beacon (the HEARTBEAT that starts
+    a cycle): where in this cycle vessels without a slot may ask for
+    one, and which vessels it has heard and given a slot (their
+    OCEANO_LINK_PLAN is on its way: they stop asking). A vessel
+    without a slot sends its HEARTBEAT in one minislot of the window,
+    chosen at random after a random number of windows (binary
+    exponential backoff).
+    """
+
+    id = MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW
+    msgname = "OCEANO_JOIN_WINDOW"
+    fieldnames = ["target_system", "target_component", "plan_id", "start_ms", "minislots", "minislot_ms", "joined"]
+    ordered_fieldnames = ["plan_id", "start_ms", "target_system", "target_component", "minislots", "minislot_ms", "joined"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"start_ms": "ms", "minislot_ms": "ms"}
+    native_format = bytearray(b"<HHBBBBB")
+    orders = [2, 3, 0, 1, 4, 5, 6]
+    lengths = [1, 1, 1, 1, 1, 1, 32]
+    array_lengths = [0, 0, 0, 0, 0, 0, 32]
+    crc_extra = 103
+    unpacker = struct.Struct("<HHBBBB32B")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int]):
+        MAVLink_message.__init__(self, MAVLink_oceano_join_window_message.id, MAVLink_oceano_join_window_message.msgname)
+        self._fieldnames = MAVLink_oceano_join_window_message.fieldnames
+        self._instance_field = MAVLink_oceano_join_window_message.instance_field
+        self._instance_offset = MAVLink_oceano_join_window_message.instance_offset
+        self.target_system = target_system
+        self.target_component = target_component
+        self.plan_id = plan_id
+        self.start_ms = start_ms
+        self.minislots = minislots
+        self.minislot_ms = minislot_ms
+        self.joined = joined
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.start_ms, self.target_system, self.target_component, self.minislots, self.minislot_ms, self.joined[0], self.joined[1], self.joined[2], self.joined[3], self.joined[4], self.joined[5], self.joined[6], self.joined[7], self.joined[8], self.joined[9], self.joined[10], self.joined[11], self.joined[12], self.joined[13], self.joined[14], self.joined[15], self.joined[16], self.joined[17], self.joined[18], self.joined[19], self.joined[20], self.joined[21], self.joined[22], self.joined[23], self.joined[24], self.joined[25], self.joined[26], self.joined[27], self.joined[28], self.joined[29], self.joined[30], self.joined[31]), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_oceano_join_window_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -17089,6 +17140,7 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_OCEANO_LINK_PLAN: MAVLink_oceano_link_plan_message,
     MAVLINK_MSG_ID_OCEANO_ACK: MAVLink_oceano_ack_message,
     MAVLINK_MSG_ID_OCEANO_TELEMETRY: MAVLink_oceano_telemetry_message,
+    MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW: MAVLink_oceano_join_window_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17988,6 +18040,48 @@ class MAVLink(object):
 
         """
         self.send(self.oceano_telemetry_encode(time_boot_ms, data), force_mavlink1=force_mavlink1)
+
+    def oceano_join_window_encode(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int]) -> MAVLink_oceano_join_window_message:
+        """
+        Sent by the GCS right after its beacon (the HEARTBEAT that starts a
+        cycle): where in this cycle vessels without a slot may ask for
+        one, and which vessels it has heard and given a slot (their
+        OCEANO_LINK_PLAN is on its way: they stop asking). A vessel
+        without a slot sends its HEARTBEAT in one minislot of the
+        window, chosen at random after a random number of windows
+        (binary exponential backoff).
+
+        target_system             : 0: every vessel. (type:uint8_t)
+        target_component          : 0: every component. (type:uint8_t)
+        plan_id                   : The plan in force on the channel. (type:uint16_t)
+        start_ms                  : Start of the window from the start of the cycle. [ms] (type:uint16_t)
+        minislots                 : Number of minislots in the window (0: no window this cycle). (type:uint8_t)
+        minislot_ms               : Length of a minislot. [ms] (type:uint8_t)
+        joined                    : System ids given a slot that have not yet confirmed it (0 ends the list). (type:uint8_t)
+
+        """
+        return MAVLink_oceano_join_window_message(target_system, target_component, plan_id, start_ms, minislots, minislot_ms, joined)
+
+    def oceano_join_window_send(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int], force_mavlink1: bool = False) -> None:
+        """
+        Sent by the GCS right after its beacon (the HEARTBEAT that starts a
+        cycle): where in this cycle vessels without a slot may ask for
+        one, and which vessels it has heard and given a slot (their
+        OCEANO_LINK_PLAN is on its way: they stop asking). A vessel
+        without a slot sends its HEARTBEAT in one minislot of the
+        window, chosen at random after a random number of windows
+        (binary exponential backoff).
+
+        target_system             : 0: every vessel. (type:uint8_t)
+        target_component          : 0: every component. (type:uint8_t)
+        plan_id                   : The plan in force on the channel. (type:uint16_t)
+        start_ms                  : Start of the window from the start of the cycle. [ms] (type:uint16_t)
+        minislots                 : Number of minislots in the window (0: no window this cycle). (type:uint8_t)
+        minislot_ms               : Length of a minislot. [ms] (type:uint8_t)
+        joined                    : System ids given a slot that have not yet confirmed it (0 ends the list). (type:uint8_t)
+
+        """
+        self.send(self.oceano_join_window_encode(target_system, target_component, plan_id, start_ms, minislots, minislot_ms, joined), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

@@ -42,6 +42,7 @@ class Channel:
         self.rr = 0  # round-robin start of the uplink
         self.replan_due: float | None = None  # time of the latest reason to replan
         self.last_replan_s = -math.inf
+        self.cycles = 0  # cycles run: the join window is offered every few
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:

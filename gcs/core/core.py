@@ -54,13 +54,15 @@ from .commands import CommandError, validate
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
-from .transmit import Transmitter
+from .transmit import JoinSettings, Transmitter
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
 #: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
 LOST_CYCLES = 2.5
+#: A vessel heard for the first time is not declared lost for this many cycles while it waits for its slot.
+JOIN_GRACE_CYCLES = 10
 
 
 class GcsCore:
@@ -330,6 +332,8 @@ class GcsCore:
                         item.done = True
                         if ack.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
                             v.plan_id_acked = ack.ref
+                            v.plan_acked = item.message
+                            self.registry.hold(vid, -math.inf)  # joined: it speaks every cycle now
                 v.setup = [i for i in v.setup if not i.done]
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN:
                 origin = dm.Origin.from_mavlink(msg)
@@ -385,6 +389,8 @@ class GcsCore:
                 v.commands = CommandUplink(v.sysid, timing=self.config.timing)
             self._queue_origin(v)
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
+            # Joining: silent until its slot comes; nothing is declared lost meanwhile.
+            self.registry.hold(ev.vid, now_s + JOIN_GRACE_CYCLES * max(self.config.cycle_s, ch.plan.cycle_s if ch.plan else 0))
             if ch.plan is None or ch.plan.slot_of(v.sysid) is None:
                 # at the next flush or tick: a fleet appearing at once is planned once, not
                 # once per vessel (a thousand replans of 250-vessel networks took a second)
@@ -460,7 +466,8 @@ class GcsCore:
         c = self.config
         return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
                             uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
-                            plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding)
+                            plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
+                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else ())
 
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])
@@ -476,7 +483,11 @@ class GcsCore:
         self.registry.lost_after_s = max(self.config.lost_after_s,
                                          LOST_CYCLES * max(p.cycle_s for p in self.plans.values()))
         for slot in plan.slots:
-            self._queue_plan(self.vessels[network * STRIDE + slot.sysid])
+            v = self.vessels[network * STRIDE + slot.sysid]
+            if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
+                v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
+            else:
+                self._queue_plan(v)
         std = len(active) - len(plan.slots)
         return [Notice("info", f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
                                + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
@@ -519,7 +530,8 @@ class GcsCore:
         records = self.registry.vessels
         vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members)
                                if not records[vid].lost) if v is not None and v.oceano]
-        return self.transmitter.cycle(now_s, ch, vessels)
+        c = self.config
+        return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(c.join_minislot_s, c.join_every_cycles))
 
     # ----------------------------------------------------------------- payloads
     def state_payload(self, v: Vessel) -> dict:

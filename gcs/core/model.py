@@ -109,6 +109,10 @@ class CoreConfig:
     sensor_sigmas: tuple[float, ...] = DEFAULT_SIGMAS
     step_fraction: float = 0.25
     encoding: str = "telemetry"
+    #: Joining: the minislot a vessel without a slot asks in (s; a HEARTBEAT and the guard), and how
+    #: often a window is offered while nobody is joining (every so many cycles).
+    join_minislot_s: float = 0.03
+    join_every_cycles: int = 3
 
     @property
     def steps(self) -> tuple[int, ...]:
@@ -154,6 +158,7 @@ class Vessel:
     path_payload: dict | None = None
     next_path_id: int = 1
     plan_id_acked: int = -1
+    plan_acked: object = None  # the OCEANO_LINK_PLAN (dialect LinkPlan) it acknowledged last
     reached: int = -1
     bad_decode: int = 0
     last_boot_ms: int = -1

@@ -1,7 +1,7 @@
 """The GCS's turn on the air: each network's cycle opens with the beacon, then the uplink slot.
 
 Every cycle of a network's plan (:mod:`gcs.linkplan`) the GCS sends its HEARTBEAT beacon (the
-boats time their slots from it) and then, within the bytes its slot holds, one frame per vessel
+boats time their slots from it), the join window when one is due (:mod:`gcs.core.join`), and then, within the bytes its slot holds, one frame per vessel
 per pass, round robin: first the setup each vessel has not acknowledged (origin, link plan),
 then queued commands, then sub-waypoint windows. A vessel that does not yet keep to its slot
 gets only its setup, so the contended channel carries as little as possible. The slot is
@@ -10,6 +10,8 @@ checked before a frame is encoded, so an unsent frame never takes a sequence num
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 
@@ -17,12 +19,25 @@ from ..linkplan import ChannelPlan
 from ..registry import Registry
 from ..uplink import UplinkTiming
 from .channel import Channel
+from .join import join_window
 from .keys import FleetKeys
 from .model import Acked, Action, Notice, Send, Vessel
 
 MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
+#: An OCEANO_PATH_WINDOW's bytes on the air: 12 of MAVLink 2, 16 of header, 5 a point.
+WINDOW_OVERHEAD_BYTES, WINDOW_POINT_BYTES, MIN_WINDOW_POINTS = 28, 5, 4
+#: An OCEANO_JOIN_WINDOW's bytes on the air besides one per system id listed (at most).
+JOIN_FRAME_BYTES = 20
 #: Airtime (s) of a command or setup frame, for its acknowledgement timeout.
 SHORT_FRAME_S = 0.05
+
+
+@dataclass(frozen=True)
+class JoinSettings:
+    """The join window's minislot (s) and how often it is offered while nobody joins (cycles)."""
+
+    minislot_s: float = 0.03
+    every_cycles: int = 3
 
 
 class Transmitter:
@@ -52,8 +67,10 @@ class Transmitter:
         v.setup.append(Acked(plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
 
     # ---------------------------------------------------------------- cycle
-    def cycle(self, now_s: float, ch: Channel, vessels: list[Vessel]) -> list[Action]:
-        """The beacon and the uplink of one cycle of ``ch``; ``vessels``: its oceano vessels heard."""
+    def cycle(self, now_s: float, ch: Channel, vessels: list[Vessel], join: JoinSettings = JoinSettings()
+              ) -> list[Action]:
+        """The beacon, the join window and the uplink of one cycle of ``ch``; ``vessels``: its oceano
+        vessels heard."""
         plan = ch.plan
         records = self.registry.vessels
         actions: list[Action] = []
@@ -70,8 +87,21 @@ class Transmitter:
                 actions.append(Send(records[v.vid].link, records[v.vid].addr, beacon))
         else:
             beacon = ch.encoder.encode(heartbeat)
-            for link, addr in ch.destinations(records):
+            dests = ch.destinations(records)
+            for link, addr in dests:
                 actions.append(Send(link, addr, beacon))
+            # Vessels heard without a slot, or with one not yet confirmed: where to ask, who is in.
+            joining = [v.sysid for v in vessels if plan.slot_of(v.sysid) is not None and v.plan_id_acked != plan.plan_id]
+            unplanned = any(plan.slot_of(v.sysid) is None for v in vessels)
+            offer = join_window(plan, ch.cycles, joining, unplanned, join.minislot_s, join.every_cycles)
+            taken = int(offer.uplink_taken_s * plan.bytes_per_s) if offer is not None else 0
+            if offer is not None and JOIN_FRAME_BYTES + len(offer.window.joined) + taken <= budget:
+                frame = ch.encoder.encode(offer.window)
+                budget -= len(frame) + taken
+                self.stats["join_windows"] = self.stats.get("join_windows", 0) + 1
+                for link, addr in dests:
+                    actions.append(Send(link, addr, frame))
+        ch.cycles += 1
         if not vessels:
             return actions
         # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
@@ -127,7 +157,11 @@ class Transmitter:
                 return None, events
         origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
         if v.path is not None and not origin_pending:  # local points mean nothing without our origin
-            window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s)  # an oceano PathUplink
+            # A window longer than what is left of the GCS slot would run into the first vessel's.
+            fit = (budget - WINDOW_OVERHEAD_BYTES) // WINDOW_POINT_BYTES
+            if fit < MIN_WINDOW_POINTS:
+                return None, []
+            window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s, fit)  # an oceano PathUplink
             if window is not None:
                 return encoder.encode(window, key=key), events
             return None, events

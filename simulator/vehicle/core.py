@@ -68,6 +68,7 @@ from simulator.vehicle.missions import (
 from simulator.vehicle.state import BoatState, Following, GnssFix, ReportedFrame, Whereabouts
 from simulator.vehicle.telemetry import Telemetry
 from simulator.vehicle.transmitter import LinkSchedule, Transmitter
+from simulator.vehicle.join import Joining
 from simulator.vehicle.uplink import UPLINK_MESSAGES, OceanoUplink
 
 
@@ -166,7 +167,8 @@ class VehicleCore:
         # The parts, each with its collaborators.
         self.frame = ReportedFrame(origin)
         self.where = Whereabouts(BoatState(self.boot_s))
-        self.schedule = LinkSchedule()
+        self.schedule = LinkSchedule(Joining(self.sysid, [sysid, int(boot_s * 1000) & 0xFFFFFFFF]),
+                                     cfg.link_time_scale)
         self.missions = MissionServer(cfg.mission_item_timeout_s, cfg.mission_retries)
         self.tx = Transmitter(self.sysid, self.compid, cfg, self.schedule,
                               seed=[sysid, int(boot_s * 1000) & 0xFFFFFFFF],

@@ -121,6 +121,9 @@ class Telemetry:
         self.tx = tx
         self.helm = helm
         self._samples: list[VesselSample] = []
+        self._live: _LiveFrame | None = None  # the telemetry frame queued, until it takes its samples
+        self.scratch = mav.MAVLink(None, sysid, mav.MAV_COMP_ID_AUTOPILOT1)  # packs to measure, no sequence spent
+        self.samples_dropped = 0
         self._last_sample_s = -math.inf
         self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
         self._next_due: dict[object, float] = {}
@@ -133,6 +136,8 @@ class Telemetry:
     def sample(self, reading: SensorReading) -> None:
         """Take one sensor reading into the next sample batch (at the plan's or the free rate)."""
         plan = self.schedule.plan
+        if self.schedule.asking(reading.t_s):
+            return  # asking for a slot: nothing but the request goes on the air
         rate = plan.sample_rate_hz if plan is not None else self.config.free_rate_hz
         if reading.t_s - self._last_sample_s < 1.0 / rate - 1e-6:
             return
@@ -141,14 +146,26 @@ class Telemetry:
         vals[0], vals[1] = self.frame.to_reported(vals[0], vals[1])
         self._samples.append(VesselSample.from_readings(self.time_boot_ms(reading.t_s), vals, reading.valid))
         batch_len = plan.batch_len if plan is not None else self.config.free_batch_len
-        if len(self._samples) >= batch_len:
-            if self.config.downlink == "batch":
+        if self.config.downlink == "batch":
+            if len(self._samples) >= batch_len:
                 for batch in split_batches(self._samples, batch_len):
                     self.tx.queue(batch.to_mavlink())
-            else:
-                steps = plan.step_mult if plan is not None else tc.FULL_STEPS
-                self.tx.queue(_LiveFrame(self, tuple(self._samples), steps))
-            self._samples = []
+                self._samples = []
+            return
+        if len(self._samples) > batch_len:
+            # The frame waiting for the slot takes the newest batch: under a plan one frame a
+            # cycle goes, so a slot taken by an answer costs samples, never a growing backlog.
+            self.samples_dropped += len(self._samples) - batch_len
+            del self._samples[:-batch_len]
+        if len(self._samples) >= batch_len and (self._live is None or self._live.taken):
+            steps = plan.step_mult if plan is not None else tc.FULL_STEPS
+            self._live = _LiveFrame(self, steps)
+            self.tx.queue(self._live)
+
+    def take_samples(self) -> tuple[VesselSample, ...]:
+        """The samples waiting for the telemetry frame that goes on the air now."""
+        out, self._samples = tuple(self._samples), []
+        return out
 
     def status(self) -> tc.Status:
         """What the telemetry frame says of the boat: its HEARTBEAT's facts and its path progress."""
@@ -312,17 +329,32 @@ class Telemetry:
 
 
 class _LiveFrame:
-    """A telemetry frame whose status is read when it goes on the air, not when it was queued:
-    a window received while the frame waited for the slot is answered in it."""
+    """A telemetry frame built when it goes on the air, not when it was queued: it takes the
+    newest samples then, and its status answers a window received while it waited for the slot."""
 
     __slots__ = ("_telemetry", "_samples", "_steps")
 
-    def __init__(self, telemetry: Telemetry, samples: tuple[VesselSample, ...], steps: tuple[int, ...]) -> None:
-        self._telemetry, self._samples, self._steps = telemetry, samples, steps
+    def __init__(self, telemetry: Telemetry, steps: tuple[int, ...]) -> None:
+        self._telemetry, self._samples, self._steps = telemetry, None, steps
+
+    @property
+    def taken(self) -> bool:
+        """Whether it has taken its samples (it was sized for the slot: it goes as it is)."""
+        return self._samples is not None
+
+    def _frame(self) -> TelemetryFrame:
+        if self._samples is None:
+            self._samples = self._telemetry.take_samples()
+        return TelemetryFrame(self._samples, self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS)
+
+    def fit(self, max_bytes: int) -> None:
+        """Drop the oldest samples until the frame packs to at most ``max_bytes`` (one stays)."""
+        while len(self._frame().to_mavlink().pack(self._telemetry.scratch)) > max_bytes and len(self._samples) > 1:
+            self._telemetry.samples_dropped += 1
+            self._samples = self._samples[1:]
 
     def pack(self, mav_obj) -> bytes:
-        frame = TelemetryFrame(self._samples, self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS)
-        return frame.to_mavlink().pack(mav_obj)
+        return self._frame().to_mavlink().pack(mav_obj)
 
 
 __all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heading_cdeg", "heartbeat_message",

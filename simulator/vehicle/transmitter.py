@@ -1,7 +1,8 @@
 """The boat's transmit side: what waits to be sent, and when it may go on the air.
 
 :class:`LinkSchedule` is the GCS's link plan (already on simulated time) and the phase its
-beacon (the GCS HEARTBEAT) sets: the boat's time-division slot in each cycle.
+beacon (the GCS HEARTBEAT) sets: the boat's time-division slot in each cycle; without a plan,
+the minislot it asks for one in (:mod:`simulator.vehicle.join`).
 :class:`Transmitter` holds two queues (acknowledgements, which are never dropped, and periodic
 telemetry, bounded and refreshed in place by key) and drains them on the boat's turn: frame
 ``k`` starts when frame ``k − 1`` has left (its airtime at the radio's baud rate, at least
@@ -16,6 +17,7 @@ import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -23,17 +25,38 @@ from dialect._generated import oceano as mav
 from dialect.messages import LinkPlan
 from dialect.signing import unix_to_ticks
 from simulator.vehicle.config import VehicleConfig
+from simulator.vehicle.join import Joining
 
 BURST_GAP_S = 0.02  # a frame queued within this of the last one's end continues its burst
 
 
-class LinkSchedule:
-    """The link plan in force (None: send freely) and the time of the last beacon."""
+@runtime_checkable
+class FitsSlot(Protocol):
+    """A frame built when its slot comes, to at most ``max_bytes`` on the air."""
 
-    def __init__(self) -> None:
+    def fit(self, max_bytes: int) -> None: ...
+
+    def pack(self, mav_obj) -> bytes: ...
+
+
+class LinkSchedule:
+    """The link plan in force (None: ask in join windows, or send freely) and the last beacon."""
+
+    def __init__(self, joining: Joining | None = None, time_scale: float = 1.0) -> None:
         self.plan: LinkPlan | None = None  # times in simulated seconds
         self.beacon_s: float | None = None
         self.beacons = 0
+        self.joining = joining
+        self.time_scale = time_scale
+
+    def asking(self, now_s: float) -> bool:
+        """Without a plan, whether the boat asks for a slot in join windows (else it sends freely)."""
+        return self.plan is None and self.joining is not None and self.joining.active(now_s, self.time_scale)
+
+    def ask_window(self, now_s: float) -> tuple[float, float] | None:
+        """The minislot the boat asks in, if it is still to come or under way."""
+        att = self.joining.attempt if self.joining is not None else None
+        return att if att is not None and att[1] > now_s + 1e-9 else None
 
     def beacon(self, now_s: float) -> None:
         self.beacon_s = now_s
@@ -162,7 +185,15 @@ class Transmitter:
             if start > now_s + horizon_s + 1e-9:
                 break  # the transmitter is still busy with the previous frame
             plan = schedule.plan
-            if plan is not None:
+            asking = plan is None and schedule.asking(start)
+            if asking:
+                # Joining: nothing goes but in the minislot the boat asks in.
+                window = schedule.ask_window(start)
+                if window is None or window[0] > now_s + horizon_s + 1e-9:
+                    break
+                start = max(start, window[0])
+                slot_end = window[1]
+            elif plan is not None:
                 window = schedule.slot_window(start)
                 if window is None:
                     nxt = schedule.next_slot_start(start)
@@ -184,10 +215,16 @@ class Transmitter:
                 start = max(start, self._free_at)
             q = self._acks if self._acks else self._telem
             out = q[0]
+            if isinstance(out.msg, FitsSlot) and slot_end < math.inf:
+                # Built for what is left of the slot: late in it, or longer than planned, it sheds
+                # its oldest samples rather than wait a cycle or run into the next boat's slot.
+                out.msg.fit(int((slot_end - start) * self.config.baud / self.config.bits_per_byte))
+                out.length = 0
             if not out.length:
                 out.length = len(out.msg.pack(self._scratch))
             air = self.airtime_s(out.length)
-            oversize = plan is not None and air > plan.slot_len_s + 1e-9
+            slotted = plan is not None or asking
+            oversize = slotted and air > slot_end - window[0] + 1e-9
             if oversize and not out.ack:
                 q.popleft()  # could never fit a slot: drop it rather than block the queue
                 self.stats["telemetry_dropped"] += 1
@@ -218,6 +255,9 @@ class Transmitter:
         t = now_s + 0.05
         if self._acks or self._telem:
             t = min(t, max(self._busy_until, now_s))
+            if self.schedule.asking(now_s):
+                window = self.schedule.ask_window(now_s)
+                return max(t, window[0]) if window is not None else now_s + 0.05
             if self.schedule.plan is None and self._free_at is not None:
                 t = max(t, self._free_at)
             if self.schedule.plan is not None and self.schedule.slot_window(now_s) is None:
@@ -227,4 +267,4 @@ class Transmitter:
         return t
 
 
-__all__ = ["BURST_GAP_S", "LinkSchedule", "Transmitter"]
+__all__ = ["BURST_GAP_S", "FitsSlot", "LinkSchedule", "Transmitter"]

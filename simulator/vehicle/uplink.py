@@ -1,4 +1,4 @@
-"""The oceano uplink as the boat takes it: origin, path windows, guidance and the link plan.
+"""The oceano uplink as the boat takes it: origin, path windows, guidance, the link plan, join windows.
 
 :class:`OceanoUplink` decodes each of the four oceano uplink messages, checks it against what
 the boat holds and answers it: OCEANO_PATH_WINDOW with a PATH_ACK (ACCEPTED, GAP, UNKNOWN_PATH
@@ -15,7 +15,8 @@ import numpy as np
 
 from dialect._generated import oceano as mav
 from dialect.errors import DialectError
-from dialect.messages import Guidance, GuidanceMode, LinkPlan, Origin, PathWindow, Result, UplinkAck, WINDOW_NEW_PATH
+from dialect.messages import (Guidance, GuidanceMode, JoinWindow, LinkPlan, Origin, PathWindow, Result, UplinkAck,
+                              WINDOW_NEW_PATH)
 from dialect.stream import Frame
 from planner import GeoOrigin, PlannerError
 from simulator.vehicle.config import VehicleConfig
@@ -28,8 +29,11 @@ MSG_ORIGIN = mav.MAVLINK_MSG_ID_OCEANO_ORIGIN
 MSG_GUIDANCE = mav.MAVLINK_MSG_ID_OCEANO_GUIDANCE
 MSG_LINK_PLAN = mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
 
+MSG_JOIN_WINDOW = mav.MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW
+
 #: The messages :meth:`OceanoUplink.handle` takes.
-UPLINK_MESSAGES = frozenset({MSG_ORIGIN, mav.MAVLINK_MSG_ID_OCEANO_PATH_WINDOW, MSG_GUIDANCE, MSG_LINK_PLAN})
+UPLINK_MESSAGES = frozenset({MSG_ORIGIN, mav.MAVLINK_MSG_ID_OCEANO_PATH_WINDOW, MSG_GUIDANCE, MSG_LINK_PLAN,
+                             MSG_JOIN_WINDOW})
 
 
 class OceanoUplink:
@@ -68,6 +72,8 @@ class OceanoUplink:
             self._on_guidance(ev, now_s)
         elif msgid == MSG_LINK_PLAN:
             self._on_link_plan(ev)
+        elif msgid == MSG_JOIN_WINDOW:
+            self._on_join_window(ev, now_s)
 
     def _ack(self, ev: Frame, msgid: int, ref: int, result: Result) -> None:
         self.tx.queue(UplinkAck(msgid, ref, result, ev.sysid, ev.compid).to_mavlink(), ack=True)
@@ -143,7 +149,22 @@ class OceanoUplink:
         self.schedule.plan = replace(plan, cycle_s=plan.cycle_s * k, slot_start_s=plan.slot_start_s * k,
                                      slot_len_s=plan.slot_len_s * k, std_interval_s=plan.std_interval_s * k)
         self.telemetry.restart_streams()
+        if self.schedule.joining is not None:
+            self.schedule.joining.slotted()
         self._ack(ev, MSG_LINK_PLAN, plan.plan_id, Result.ACCEPTED)
+
+    def _on_join_window(self, ev: Frame, now_s: float) -> None:
+        """Without a slot: ask in one of its minislots (with backoff); the HEARTBEAT is the request."""
+        joining = self.schedule.joining
+        if ev.sysid != self.config.gcs_sysid or self.schedule.plan is not None or joining is None:
+            return
+        try:
+            w = JoinWindow.from_mavlink(ev.message)
+        except DialectError:
+            return
+        cycle_start = self.schedule.beacon_s if self.schedule.beacon_s is not None else now_s
+        if joining.window(w, cycle_start, now_s, self.config.link_time_scale):
+            self.tx.queue(self.telemetry.heartbeat(), ack=True)  # first out: it is the request
 
 
 __all__ = ["OceanoUplink", "UPLINK_MESSAGES"]

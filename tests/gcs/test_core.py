@@ -51,8 +51,12 @@ def test_found_then_lost_then_found_again() -> None:
     frames = _boat_frames(2, realistic_samples(10))
     acts = core.receive("l", "a", frames[0], 0.0)
     assert Alive(2, True) in acts
-    assert not [a for a in core.tick(2.9) if isinstance(a, Alive)]
-    assert Alive(2, False) in core.tick(3.1)
+    # Joining: it waits in silence for its slot, and is not declared lost meanwhile.
+    assert not [a for a in core.tick(0.0) + core.tick(5.0) if isinstance(a, Alive)]
+    ack = dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, core.plans[0].plan_id, dm.Result.ACCEPTED)
+    core.receive("l", "a", Encoder(2, 1).encode(ack), 5.0)
+    assert not [a for a in core.tick(7.9) if isinstance(a, Alive)]
+    assert Alive(2, False) in core.tick(8.1)  # it holds its slot: 3 s of silence is loss
     assert Alive(2, True) in core.receive("l", "a", frames[1], 10.0)
 
 

@@ -9,7 +9,7 @@ import pytest
 from dialect.stream import Encoder
 from dialect._generated import oceano as mav
 from gcs.config import ConfigError, config_from_dict, load_config
-from gcs.linkplan import (DEFAULT_STEPS, LinkPlanError, VesselTraffic, plan_channel, price_batches,
+from gcs.linkplan import (DEFAULT_STEPS, HEARTBEAT_BYTES, LinkPlanError, VesselTraffic, plan_channel, price_batches,
                           telemetry_frame_bytes)
 from gcs.registry import DuplicateSysid, Registry, VesselLost
 from gcs.tlog import TlogError, TlogWriter, read_tlog
@@ -20,9 +20,10 @@ from gcs.link.urls import LinkUrlError, parse_url
 def test_plan_fits_the_cycle_and_slots_do_not_overlap(n: int) -> None:
     plan = plan_channel([VesselTraffic(i) for i in range(1, n + 1)])
     assert plan.utilisation <= 1.0
-    edges = [(0.0, plan.gcs_slot_s)] + [(s.start_s, s.start_s + s.len_s) for s in plan.slots]
+    beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s  # vessels time their slots from the beacon's end
+    edges = [(0.0, plan.gcs_slot_s)] + [(beacon_s + s.start_s, beacon_s + s.start_s + s.len_s) for s in plan.slots]
     for (a0, a1), (b0, b1) in zip(edges, edges[1:]):
-        assert a1 <= b0 + 1e-9
+        assert a1 <= b0 + 5e-4  # slot times go on the wire in whole ms
     assert edges[-1][1] <= plan.cycle_s + 1e-9
     # A slot holds the vessel's telemetry frame (status and samples at the plan's steps) with room to spare.
     per_frame_s = telemetry_frame_bytes(plan.batch_len, plan.step_mult) * 10 / 9600

@@ -1,0 +1,70 @@
+"""A boat without a slot asking for one: binary exponential backoff in the GCS's join windows.
+
+Each cycle the GCS announces a join window of minislots (``OCEANO_JOIN_WINDOW``, see
+:mod:`gcs.core.join`). A boat that has heard one and holds no slot keeps off the channel except
+for one minislot, chosen at random, in which it sends its HEARTBEAT; after each try it skips a
+random number of windows drawn from ``[0, cw)``, and ``cw`` doubles up to :data:`CW_MAX`, so that
+boats switched on together spread out instead of colliding again and again. A window that lists
+the boat among those given a slot stops the asking for :data:`HOLD_WINDOWS` windows (its link plan
+is on its way). Sans-IO: times come from the caller, the randomness from a seeded generator.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dialect.messages import JoinWindow
+
+CW_MAX = 16
+HOLD_WINDOWS = 3
+#: Without a window heard for this long (s, times the link's time scale) the boat sends freely again.
+WINDOW_TIMEOUT_S = 5.0
+
+
+class Joining:
+    """The asking state of one boat (see the module docstring)."""
+
+    def __init__(self, sysid: int, seed: list[int]) -> None:
+        self.sysid = sysid
+        self._rng = np.random.default_rng([*seed, 0x701])
+        self.cw = 1
+        self.backoff = 0
+        self.hold = 0
+        self.heard_s: float | None = None
+        self.attempt: tuple[float, float] | None = None  # [start, end) of the minislot to ask in
+        self.attempts = 0
+        self.acked = 0
+
+    def active(self, now_s: float, scale: float = 1.0) -> bool:
+        """Whether a window was heard recently (then the boat asks only in minislots)."""
+        return self.heard_s is not None and now_s - self.heard_s <= WINDOW_TIMEOUT_S * scale
+
+    def window(self, w: JoinWindow, cycle_start_s: float, now_s: float, scale: float = 1.0) -> bool:
+        """Take this cycle's window; True when the boat asks in it (``attempt`` is then set)."""
+        self.heard_s = now_s
+        if self.sysid in w.joined:
+            self.acked += 1
+            self.hold, self.cw, self.backoff, self.attempt = HOLD_WINDOWS, 1, 0, None
+            return False
+        if self.hold > 0:
+            self.hold -= 1
+            return False
+        if w.minislots == 0:
+            return False
+        if self.backoff > 0:
+            self.backoff -= 1
+            return False
+        j = int(self._rng.integers(w.minislots))
+        start = cycle_start_s + (w.start_s + j * w.minislot_s) * scale
+        self.attempt = (start, start + w.minislot_s * scale)
+        self.attempts += 1
+        self.backoff = int(self._rng.integers(self.cw))
+        self.cw = min(2 * self.cw, CW_MAX)
+        return True
+
+    def slotted(self) -> None:
+        """The boat holds a slot now: start afresh if it ever has to ask again."""
+        self.cw, self.backoff, self.hold, self.attempt = 1, 0, 0, None
+
+
+__all__ = ["CW_MAX", "HOLD_WINDOWS", "Joining", "WINDOW_TIMEOUT_S"]
