@@ -56,10 +56,22 @@ class RelayCore:
         return self.channel.next_event_s()
 
 
-def stats_report(core: RelayCore, elapsed_s: float) -> dict:
-    """Statistics of a relay run as a JSON-ready dictionary."""
+def stats_report(core: RelayCore, elapsed_s: float, speed: float = 1.0) -> dict:
+    """Statistics of a relay run as a JSON-ready dictionary.
+
+    ``speed``: the relay emulated the radio ``speed`` times faster than the wall clock (its baud
+    times ``speed``); ``elapsed_s`` is wall seconds. Times, rates and capacity are reported in
+    simulated seconds (wall times ``speed``), so they read as the real radio's.
+    """
     d = core.channel.stats.as_dict(elapsed_s if elapsed_s > 0 and math.isfinite(elapsed_s) else None)
-    d["capacity_bytes_per_s"] = core.channel.params.bytes_per_s
+    for key in ("airtime_s", "busy_s", "elapsed_s"):
+        if key in d:
+            d[key] = d[key] * speed
+    if "throughput_bytes_per_s" in d:
+        d["throughput_bytes_per_s"] = d["throughput_bytes_per_s"] / speed
+    d["capacity_bytes_per_s"] = core.channel.params.bytes_per_s / speed
+    d["speed"] = speed
+    d["clock"] = "simulated"
     d["boat_peers"] = [f"{h}:{p}" for h, p in core.boat_peers]
     d["gcs_peers"] = [f"{h}:{p}" for h, p in core.gcs_peers]
     return d

@@ -3,8 +3,10 @@
 Frames occupy one shared channel for ``bytes · 10 / baud`` seconds; overlapping frames from
 different stations collide and are lost (default), or with ``--csma`` wait for a free
 channel. Random and bursty (Gilbert–Elliott) loss, bit errors and latency are optional; a
-seed makes the random part reproducible. Statistics are printed at exit, and written as
-JSON with ``--stats-json``.
+seed makes the random part reproducible. ``--speed X`` emulates the airtime X times faster (the
+baud times X, the latency over X) for boats and a GCS that run X times faster than the wall
+clock. Statistics are printed at exit (in simulated seconds), and written as JSON with
+``--stats-json``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gcs-side", required=True, metavar="URL",
                         help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550")
     parser.add_argument("--baud", type=float, default=9600.0, help="radio baud rate (default 9600)")
+    parser.add_argument("--speed", type=float, default=1.0, metavar="X",
+                        help="emulate the radio's airtime and latency X times faster, to match "
+                             "`oceano sim --speed X` and `oceano gcs --time-scale X` (default 1); "
+                             "the statistics stay in simulated seconds")
     parser.add_argument("--loss", type=float, default=0.0, metavar="P",
                         help="independent frame-loss probability (default 0)")
     parser.add_argument("--burst", default=None, metavar="PGB,PBG[,LOSS_BAD[,LOSS_GOOD]]",
@@ -52,6 +58,7 @@ def _burst(text: str | None):
 def run(args: argparse.Namespace) -> int:
     import asyncio
     import json
+    import math
     import signal
     import sys
     import time
@@ -62,8 +69,10 @@ def run(args: argparse.Namespace) -> int:
     from simulator.radio_relay import stats_report
 
     try:
-        params = RadioParams(baud=args.baud, loss_p=args.loss, burst=_burst(args.burst),
-                             ber=args.ber, latency_s=args.latency, csma=args.csma)
+        if not (args.speed > 0 and math.isfinite(args.speed)):
+            raise ValueError(f"--speed {args.speed!r}: must be a finite number > 0")
+        params = RadioParams(baud=args.baud * args.speed, loss_p=args.loss, burst=_burst(args.burst),
+                             ber=args.ber, latency_s=args.latency / args.speed, csma=args.csma)
     except (SimulatorError, ValueError) as exc:
         print(f"oceano link: {exc}", file=sys.stderr)
         return 2
@@ -93,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     except SimulatorError as exc:
         print(f"oceano link: {exc}", file=sys.stderr)
         return 1
-    report = stats_report(core, elapsed)
+    report = stats_report(core, elapsed, args.speed)
     text = json.dumps(report, indent=2)
     if args.stats_json:
         with open(args.stats_json, "w", encoding="utf-8") as fh:

@@ -132,6 +132,8 @@ def link_in_simulated_s(report: dict, speed: float) -> dict:
     wall clock) in simulated seconds: durations times ``speed``, rates divided by it. Counters
     and the utilisation (a ratio) are unchanged; ``baud`` is the radio's real one."""
     out = dict(report)
+    if out.get("clock") == "simulated":
+        speed = 1.0  # a relay run with --speed reports in simulated seconds already
     for key in _LINK_DURATIONS:
         if isinstance(out.get(key), (int, float)):
             out[key] = out[key] * speed

@@ -309,12 +309,12 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
     procs.start("gcs", PY + ["gcs", "--config", str(gcs_toml), "--time-scale", str(cfg.speed),
                              "--summary-out", str(cfg.out / "gcs_summary.json"), "-v"])
     procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                              f"udpout:127.0.0.1:{gcs_port}", "--baud", str(9600 * cfg.speed), "--loss",
+                              f"udpout:127.0.0.1:{gcs_port}", "--speed", str(cfg.speed), "--loss",
                               str(cfg.loss), "--seed", str(cfg.seed), "--stats-json",
                               str(cfg.out / "link.json")])
     if cfg.standard_boats:
         procs.start("link_std", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{std_boats_port}", "--gcs-side",
-                                      f"udpout:127.0.0.1:{std_gcs_port}", "--baud", str(9600 * cfg.speed),
+                                      f"udpout:127.0.0.1:{std_gcs_port}", "--speed", str(cfg.speed),
                                       "--loss", str(cfg.loss), "--seed", str(cfg.seed + 1), "--stats-json",
                                       str(cfg.out / "link_std.json"), "--csma"])
     time.sleep(0.5)  # the router and the relay bind before the boats talk
