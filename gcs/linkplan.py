@@ -1,7 +1,8 @@
 """Time-division plan of the shared half-duplex channel.
 
 The GCS owns the airtime. Each cycle (1 s by default) starts with the GCS's HEARTBEAT beacon
-and the GCS's uplink slot; then every oceano vessel gets a slot long enough for one cycle of
+and the GCS's uplink slot, then the join window for vessels without a slot (while there is
+room); the vessel slots fill the cycle from its end. Every oceano vessel gets a slot long enough for one cycle of
 its telemetry plus a guard time, the radio's turnaround (a setting: ``guard_s``). A cycle of
 telemetry is one ``OCEANO_TELEMETRY`` frame per batch: the samples at the steps the plan
 gives (tied to the sensors' noise, :func:`dialect.telemetry_codec.steps_for_sigma`) with the
@@ -39,6 +40,10 @@ DEFAULT_GUARD_S = 0.005
 #: The simulated sensors' 1-sigma noise (m, m/s, m/s^2, rad, rad/s), in sample order.
 DEFAULT_SIGMAS = (0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005)
 DEFAULT_STEPS = tc.steps_for_sigma(DEFAULT_SIGMAS)
+#: A join request's minislot (s): a HEARTBEAT's 22 ms and a guard; and how many a window has at most.
+DEFAULT_JOIN_MINISLOT_S = 0.03
+MAX_JOIN_MINISLOTS = 24
+JOIN_SHARE = 0.6  # of the free airtime, for the join window (the GCS's slot has the rest)
 
 
 @dataclass(frozen=True)
@@ -73,14 +78,8 @@ class ChannelPlan:
     notes: tuple[str, ...] = ()
     step_mult: tuple[int, ...] = tc.FULL_STEPS
     guard_s: float = DEFAULT_GUARD_S
-
-    @property
-    def free_from_s(self) -> float:
-        """Where the cycle's unplanned tail starts (after the last slot and its guard)."""
-        if not self.slots:
-            return self.gcs_slot_s - HEARTBEAT_BYTES / self.bytes_per_s
-        last = self.slots[-1]
-        return last.start_s + last.len_s + self.guard_s
+    join_start_s: float = 0.0  # the join window, from the end of the beacon (as the slots)
+    join_len_s: float = 0.0  # 0: the channel is full (see gcs.core.join)
 
     def slot_of(self, sysid: int) -> Slot | None:
         return next((s for s in self.slots if s.sysid == sysid), None)
@@ -138,7 +137,8 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
                  cycle_s: float = 1.0, uplink_reserve: float = 0.15, guard_s: float = DEFAULT_GUARD_S,
                  margin: float = 0.05, signed: bool = False, plan_id: int = 1, max_cycle_s: float = 4.0,
                  min_rate_hz: float = 1.0, steps: tuple[int, ...] = DEFAULT_STEPS,
-                 encoding: str = "telemetry", order: Sequence[int] = ()) -> ChannelPlan:
+                 encoding: str = "telemetry", order: Sequence[int] = (),
+                 join_minislot_s: float = DEFAULT_JOIN_MINISLOT_S) -> ChannelPlan:
     """Plan the channel for ``vessels``.
 
     Every oceano vessel sends one batch of ``rate_hz * cycle_s`` samples per cycle in its slot,
@@ -184,17 +184,22 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
     if (rate, cycle) != (rate_hz, cycle_s):
         notes.append(f"asked {rate_hz:g} Hz in a {cycle_s:g} s cycle; the channel holds {rate:g} Hz in a "
                      f"{cycle:g} s cycle (batches of {batch})")
-    gcs_slot = uplink_reserve * cycle
-    slots = []
-    # Vessels time their slots from the end of the beacon, which opens the GCS's slot: the first
-    # vessel slot starts the beacon's airtime earlier than the GCS slot's end, and the last one
-    # ends before the next beacon.
-    start = gcs_slot - HEARTBEAT_BYTES / bps
-    for sysid in oceano:
-        slots.append(Slot(sysid, round(start, 3), round(per - guard_s, 3)))
-        start += per
+    # Vessel slots fill the cycle from its end backwards, in ``order``: a vessel that joins takes
+    # the slot before the others and moves none of them. What is free in front of them is the
+    # join window (``JOIN_SHARE`` of it) and the GCS's slot (the rest, at least the reserve): the
+    # uplink is widest while a fleet joins and has most setup to send.
+    block = cycle - per * len(oceano)
+    free = block - uplink_reserve * cycle - contention_per_s * cycle
+    join_len = 0.0
+    if join_minislot_s > 0 and free >= 2 * join_minislot_s:
+        join_len = join_minislot_s * min(MAX_JOIN_MINISLOTS, max(2, int(free * JOIN_SHARE / join_minislot_s)))
+    gcs_slot = block - join_len - contention_per_s * cycle
+    beacon_s = HEARTBEAT_BYTES / bps  # vessels time their slots from the end of the beacon
+    slots = [Slot(sysid, round(cycle - (i + 1) * per - beacon_s, 3), round(per - guard_s, 3))
+             for i, sysid in enumerate(oceano)]
     return ChannelPlan(plan_id, cycle, rate, batch, gcs_slot, tuple(slots), contention_per_s * cycle,
-                       need / cycle, bps, tuple(notes), steps if encoding == "telemetry" else tc.FULL_STEPS, guard_s)
+                       need / cycle, bps, tuple(notes), steps if encoding == "telemetry" else tc.FULL_STEPS, guard_s,
+                       round(block - join_len - beacon_s, 3), join_len)
 
 
 def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = False, max_cycle_s: float = 4.0,

@@ -339,6 +339,8 @@ class GcsCore:
                 origin = dm.Origin.from_mavlink(msg)
                 if msg.target_system == 0 and not self._same_origin(origin):
                     self._queue_origin(v)
+                elif msg.target_system == 0:  # it holds ours already: one setup frame less to send
+                    v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_ORIGIN]
             elif msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
                 if v.commands is not None and v.commands.on_ack(msg.command, msg.result):
                     if msg.result != mav.MAV_RESULT_ACCEPTED:
@@ -467,7 +469,8 @@ class GcsCore:
         return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
                             uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
                             plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
-                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else ())
+                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
+                            join_minislot_s=c.join_minislot_s)
 
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])

@@ -4,11 +4,13 @@ Boats switched on together must not talk over the planned slots, nor over each o
 Each cycle the GCS announces, right after its beacon, a window of minislots (an OCEANO_JOIN_WINDOW)
 in which a vessel without a slot sends its HEARTBEAT in one minislot chosen at random, after a
 random number of windows that doubles with every unanswered try (binary exponential backoff, as
-802.11 and slotted ALOHA do). The window is the cycle's unplanned tail when it holds two minislots
-or more (a fleet that is still joining has most of the cycle), else two minislots taken from the
-end of the GCS's uplink slot every ``every_cycles`` cycles (the others carry the link plans). The same message lists the vessels heard and given a slot whose
-OCEANO_LINK_PLAN is still on its way: they stop asking. It goes every cycle while anyone joins,
-else every ``every_cycles`` cycles, so that a boat switched on later still finds a window.
+802.11 and slotted ALOHA do). The window is the one the plan keeps in front of the vessel slots while
+there is room (:func:`gcs.linkplan.plan_channel`: a fleet that is still joining has most of the
+cycle), else two minislots taken from the end of the GCS's uplink slot every ``every_cycles``
+cycles (the others carry the link plans). The same message lists the vessels heard and given a slot whose
+OCEANO_LINK_PLAN is still on its way: they stop asking. It goes every cycle while the plan keeps
+a window or anyone joins, else every ``every_cycles`` cycles, so that a boat switched on later
+still finds one.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from dataclasses import dataclass
 
 from dialect.messages import JoinWindow
 
-from ..linkplan import ChannelPlan
+from ..linkplan import HEARTBEAT_BYTES, ChannelPlan
 
 MAX_MINISLOTS = 64
 MAX_JOINED = 32
@@ -50,17 +52,19 @@ def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplann
     """
     busy = bool(joining) or unplanned
     due = cycle_index % max(1, every_cycles) == 0
-    if minislot_s <= 0 or not (busy or due):
+    roomy = plan.join_len_s >= 2 * minislot_s - 1e-9  # the plan keeps a window: offer it every cycle
+    if minislot_s <= 0 or not (busy or due or roomy):
         return None
-    start = plan.free_from_s
-    n = int((plan.cycle_s - plan.contention_s - start) // minislot_s + 1e-9)
+    start = plan.join_start_s
+    n = int(plan.join_len_s / minislot_s + 1e-9)
     taken = 0.0
     if n < 2:
         # The channel is full: the window comes out of the GCS's slot, and only every few
         # cycles, so the link plans of the vessels just heard still go out in the others.
         if not due or plan.gcs_slot_s < 4 * minislot_s:
             return None
-        n, start, taken = 2, plan.gcs_slot_s - 2 * minislot_s, 2 * minislot_s
+        beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s
+        n, start, taken = 2, plan.gcs_slot_s - 2 * minislot_s - beacon_s, 2 * minislot_s
     window = JoinWindow(plan.plan_id, round(start, 3), min(n, MAX_MINISLOTS), minislot_s,
                         tuple(sorted(joining))[:MAX_JOINED])
     return JoinOffer(window, taken)

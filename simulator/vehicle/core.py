@@ -167,8 +167,8 @@ class VehicleCore:
         # The parts, each with its collaborators.
         self.frame = ReportedFrame(origin)
         self.where = Whereabouts(BoatState(self.boot_s))
-        self.schedule = LinkSchedule(Joining(self.sysid, [sysid, int(boot_s * 1000) & 0xFFFFFFFF]),
-                                     cfg.link_time_scale)
+        joining = None if cfg.standard_only else Joining(self.sysid, [sysid, int(boot_s * 1000) & 0xFFFFFFFF])
+        self.schedule = LinkSchedule(joining, cfg.link_time_scale)
         self.missions = MissionServer(cfg.mission_item_timeout_s, cfg.mission_retries)
         self.tx = Transmitter(self.sysid, self.compid, cfg, self.schedule,
                               seed=[sysid, int(boot_s * 1000) & 0xFFFFFFFF],

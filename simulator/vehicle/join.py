@@ -15,10 +15,12 @@ import numpy as np
 
 from dialect.messages import JoinWindow
 
-CW_MAX = 16
+CW_MAX = 4
 HOLD_WINDOWS = 3
 #: Without a window heard for this long (s, times the link's time scale) the boat sends freely again.
 WINDOW_TIMEOUT_S = 5.0
+#: After a beacon the boat keeps quiet this long for the window that follows it (s, scaled likewise).
+BEACON_HOLD_S = 2.0
 
 
 class Joining:
@@ -31,13 +33,28 @@ class Joining:
         self.backoff = 0
         self.hold = 0
         self.heard_s: float | None = None
+        self.beacon_s: float | None = None
+        self.first_beacon_s = 0.0  # of the beacons heard without a window
         self.attempt: tuple[float, float] | None = None  # [start, end) of the minislot to ask in
         self.attempts = 0
         self.acked = 0
 
     def active(self, now_s: float, scale: float = 1.0) -> bool:
-        """Whether a window was heard recently (then the boat asks only in minislots)."""
+        """Whether the boat asks only in minislots (a window was heard recently)."""
         return self.heard_s is not None and now_s - self.heard_s <= WINDOW_TIMEOUT_S * scale
+
+    def quiet(self, now_s: float, scale: float = 1.0) -> bool:
+        """Whether the boat holds its periodic telemetry back: a beacon was heard and its window
+        may still follow (lost, or behind a collision). Answers still go; a GCS that offers no
+        window at all is talked to freely after ``WINDOW_TIMEOUT_S``."""
+        return (self.beacon_s is not None and now_s - self.beacon_s <= BEACON_HOLD_S * scale
+                and now_s - self.first_beacon_s <= WINDOW_TIMEOUT_S * scale)
+
+    def beacon(self, now_s: float) -> None:
+        """A GCS beacon: go quiet, a window is due right after it (it may have been lost)."""
+        if self.beacon_s is None or (self.heard_s is None and now_s - self.beacon_s > WINDOW_TIMEOUT_S):
+            self.first_beacon_s = now_s
+        self.beacon_s = now_s
 
     def window(self, w: JoinWindow, cycle_start_s: float, now_s: float, scale: float = 1.0) -> bool:
         """Take this cycle's window; True when the boat asks in it (``attempt`` is then set)."""
@@ -67,4 +84,4 @@ class Joining:
         self.cw, self.backoff, self.hold, self.attempt = 1, 0, 0, None
 
 
-__all__ = ["CW_MAX", "HOLD_WINDOWS", "Joining", "WINDOW_TIMEOUT_S"]
+__all__ = ["BEACON_HOLD_S", "CW_MAX", "HOLD_WINDOWS", "Joining", "WINDOW_TIMEOUT_S"]

@@ -136,7 +136,7 @@ class Telemetry:
     def sample(self, reading: SensorReading) -> None:
         """Take one sensor reading into the next sample batch (at the plan's or the free rate)."""
         plan = self.schedule.plan
-        if self.schedule.asking(reading.t_s):
+        if self.schedule.quiet(reading.t_s):
             return  # asking for a slot: nothing but the request goes on the air
         rate = plan.sample_rate_hz if plan is not None else self.config.free_rate_hz
         if reading.t_s - self._last_sample_s < 1.0 / rate - 1e-6:
@@ -243,7 +243,8 @@ class Telemetry:
         """Queue what is due at ``now_s``."""
         cfg = self.config
         tx = self.tx
-        if not self.folds_status and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
+        quiet = self.schedule.quiet(now_s)  # then the request in its minislot is all that goes
+        if not self.folds_status and not quiet and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
             tx.queue(self.heartbeat(), key="heartbeat")
         for msgid in STANDARD_STREAMS:
             if self._due(msgid, now_s, self.stream_interval_s(msgid)):
@@ -263,6 +264,13 @@ class Telemetry:
                     tx.queue(self.path_ack(Result.ACCEPTED).to_mavlink(), key="progress")
             elif self._due("progress", now_s, cfg.progress_interval_s):
                 tx.queue(self.path_ack(Result.ACCEPTED).to_mavlink(), key="progress")
+
+    def join_request(self):
+        """What the boat sends in a join window's minislot: its origin report, else its HEARTBEAT."""
+        origin = self.frame.origin
+        if not self.frame.from_gcs and not self.config.standard_only:
+            return Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink()
+        return self.heartbeat()
 
     # -- standard messages -------------------------------------------------------------------
     def heartbeat(self) -> mav.MAVLink_heartbeat_message:

@@ -53,6 +53,11 @@ class LinkSchedule:
         """Without a plan, whether the boat asks for a slot in join windows (else it sends freely)."""
         return self.plan is None and self.joining is not None and self.joining.active(now_s, self.time_scale)
 
+    def quiet(self, now_s: float) -> bool:
+        """Without a plan: whether the periodic telemetry is held back (asking, or a window is due)."""
+        return self.plan is None and self.joining is not None and (
+            self.joining.active(now_s, self.time_scale) or self.joining.quiet(now_s, self.time_scale))
+
     def ask_window(self, now_s: float) -> tuple[float, float] | None:
         """The minislot the boat asks in, if it is still to come or under way."""
         att = self.joining.attempt if self.joining is not None else None
@@ -61,6 +66,8 @@ class LinkSchedule:
     def beacon(self, now_s: float) -> None:
         self.beacon_s = now_s
         self.beacons += 1
+        if self.joining is not None and self.plan is None:
+            self.joining.beacon(now_s)
 
     def cycle_start(self, now_s: float) -> float | None:
         """Start of the cycle that contains ``now_s`` (None without a plan or a beacon).

@@ -164,7 +164,9 @@ class OceanoUplink:
             return
         cycle_start = self.schedule.beacon_s if self.schedule.beacon_s is not None else now_s
         if joining.window(w, cycle_start, now_s, self.config.link_time_scale):
-            self.tx.queue(self.telemetry.heartbeat(), ack=True)  # first out: it is the request
+            # The request goes first out: the origin report while the GCS has not set one (then
+            # the GCS need not send the origin it already holds), else the HEARTBEAT.
+            self.tx.queue(self.telemetry.join_request(), ack=True)
 
 
 __all__ = ["OceanoUplink", "UPLINK_MESSAGES"]

@@ -259,7 +259,9 @@ def test_link_plan_frames_only_inside_the_slot_with_airtime():
     # Slots after the last beacon (t = 6.0) are still used.
     assert any(t > 9.0 for t, _ in frames)
     batches = _telemetry(frames)
-    assert len(batches) >= 9 and all(len(bt.samples) == 5 for bt in batches)
+    # A frame is built for what is left of the slot: after an answer it may carry fewer samples.
+    assert len(batches) >= 9 and all(1 <= len(bt.samples) <= 5 for bt in batches)
+    assert sum(len(bt.samples) == 5 for bt in batches) >= len(batches) - 2
     assert batches[-1].status.path == (5, 10, batches[-1].status.path[2], False)
 
 
