@@ -39,6 +39,7 @@ Example ``gcs.toml``::
     rate_hz = 5.0
     cycle_s = 1.0
     uplink_reserve = 0.15
+    guard_s = 0.005                        # the radio's turnaround between slots (s)
 
     [registry]
     lost_after_s = 3.0
@@ -177,6 +178,7 @@ class RadioConfig(_Table):
     rate_hz: Positive = _CORE.rate_hz
     cycle_s: Positive = _CORE.cycle_s
     uplink_reserve: Annotated[float, Meta(ge=0, lt=1)] = _CORE.uplink_reserve
+    guard_s: Annotated[float, Meta(ge=0, lt=1)] = _CORE.guard_s  # the radio's turnaround between slots
 
 
 class RegistryConfig(_Table):
@@ -247,7 +249,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
         r, p, a, lim = self.radio, self.planner, self.admission, self.limits
         return replace(_CORE, fleet=self.fleet, origin=self.origin.geo, lost_after_s=self.registry.lost_after_s,
                        baud=r.baud, rate_hz=r.rate_hz, cycle_s=r.cycle_s, uplink_reserve=r.uplink_reserve,
-                       spacing_m=p.spacing_m, window_points=p.window_points, roster=frozenset(a.roster),
+                       guard_s=r.guard_s, spacing_m=p.spacing_m, window_points=p.window_points, roster=frozenset(a.roster),
                        retention_s=a.retention_s, max_lead_s=a.max_lead_s, max_path_m=lim.max_path_m,
                        max_points=lim.max_points, geofence=geofence)
 

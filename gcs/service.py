@@ -29,6 +29,7 @@ from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
 from .errors import CommandFailed, StoreError
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
+from .core.downlink import plan_summary
 from .linkplan import price_batches
 from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
 from .tlog import TlogWriter
@@ -559,4 +560,5 @@ class GcsService:
     def summary(self) -> dict:
         now = self.clock()
         return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
-                "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()]}
+                "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
+                "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()}}

@@ -318,6 +318,9 @@ class GcsCore:
                     actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", vid))
                 v.last_boot_ms = samples[-1].time_boot_ms
                 pending.setdefault(vid, []).extend(samples)
+                if v.ages is None:
+                    v.ages = downlink.SampleAges()
+                v.ages.add(now_s, (s.t_s for s in samples))
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 ack = dm.PathAck.from_mavlink(msg)
                 if v.path is not None:  # an oceano vessel's: a PathUplink
@@ -334,6 +337,8 @@ class GcsCore:
                             v.plan_id_acked = ack.ref
                             v.plan_acked = item.message
                             self.registry.hold(vid, -math.inf)  # joined: it speaks every cycle now
+                            if v.join_s is None:
+                                v.join_s = round(now_s - self.registry.vessels[vid].first_seen_s, 3)
                 v.setup = [i for i in v.setup if not i.done]
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN:
                 origin = dm.Origin.from_mavlink(msg)

@@ -4,17 +4,58 @@ The frame folds in what a HEARTBEAT and an OCEANO_PATH_ACK progress report would
 :mod:`dialect.telemetry_codec`): the core keeps the vessel's mode, arming and status as a
 HEARTBEAT would set them (so the MAVLink output still speaks a HEARTBEAT for each vessel to
 standard tools) and hands the path progress to the vessel's window uplink as a PATH_ACK. And
-:func:`same_slot`: whether a vessel already keeps to its slot of a new plan.
+:func:`same_slot`: whether a vessel already keeps to its slot of a new plan; :class:`SampleAges`:
+how old its samples are when fused; :func:`plan_summary`: a plan for the GCS summary.
 """
 
 from __future__ import annotations
 
+import math
+from collections import deque
+from collections.abc import Iterable
 from dataclasses import replace
+
+import numpy as np
 
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 
 from .model import Vessel
+
+
+class SampleAges:
+    """How old a vessel's samples are when they reach the fusion (s), bounded in memory.
+
+    The vessel's clock is its own (time since it booted), so an age is measured against the
+    freshest sample seen: ``lag = arrival - sample time`` holds the clock offset, and
+    ``lag - min(lag)`` is how much older than the freshest sample this one is. The freshest
+    is the last sample of a frame, received an airtime after it was taken (60 ms at 9600 baud),
+    which is added back as the floor.
+    """
+
+    def __init__(self, keep: int = 4096, floor_s: float = 0.06) -> None:
+        self._lags: deque[float] = deque(maxlen=keep)
+        self._min = math.inf
+        self.floor_s = floor_s
+
+    def add(self, arrival_s: float, sample_times_s: Iterable[float]) -> None:
+        for t in sample_times_s:
+            lag = arrival_s - t
+            self._lags.append(lag)
+            self._min = min(self._min, lag)
+
+    def percentile(self, q: float) -> float | None:
+        if not self._lags:
+            return None
+        return round(float(np.percentile(np.fromiter(self._lags, float), q)) - self._min + self.floor_s, 3)
+
+
+def plan_summary(plan) -> dict:
+    """A channel plan as the GCS summary shows it (a :class:`gcs.linkplan.ChannelPlan`)."""
+    return {"plan_id": plan.plan_id, "vessels": len(plan.slots), "rate_hz": plan.rate_hz, "cycle_s": plan.cycle_s,
+            "batch_len": plan.batch_len, "utilisation": round(plan.utilisation, 4),
+            "uplink_s": round(plan.gcs_slot_s, 3), "join_window_s": round(plan.join_len_s, 3),
+            "step_mult": list(plan.step_mult)}
 
 
 def same_slot(acked: object, new: dm.LinkPlan) -> bool:
@@ -40,4 +81,4 @@ def apply_status(v: Vessel, frame: dm.Telemetry, now_s: float) -> bool:
     return (v.path.held_end, v.path.current_index) != before
 
 
-__all__ = ["apply_status", "same_slot"]
+__all__ = ["SampleAges", "apply_status", "plan_summary", "same_slot"]

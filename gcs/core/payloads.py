@@ -100,7 +100,8 @@ class Payloads:
         out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind,
                "mode": mode_name(v.mode),
                "armed": v.armed, "lost": rec.lost if rec else True, "samples": v.samples,
-               "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2)}
+               "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2),
+               "join_s": v.join_s, "sample_age_p99_s": v.ages.percentile(99) if v.ages is not None else None}
         m = v.path
         if m is not None:
             out["path"] = {"path_id": m.path_id, "current_index": m.current_index, "total": m.total,

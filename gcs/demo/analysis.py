@@ -62,19 +62,28 @@ def _tracks(rows: dict[int, list[tuple[float, float, float]]]) -> dict[int, dict
 
 def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
     """The raw GNSS positions the GCS received (from its tlog), per vessel: t_s, x_m, y_m."""
-    from dialect.messages import OCEANO_MESSAGE_IDS, SampleBatch, Valid, VesselSample, from_mavlink
+    from dialect.messages import (OCEANO_MESSAGE_IDS, LinkPlan, SampleBatch, Telemetry, Valid, VesselSample,
+                                  from_mavlink)
     from dialect.stream import Frame, FrameParser
 
+    from gcs.linkplan import DEFAULT_STEPS
     from gcs.tlog import read_tlog
+    from dialect._generated import oceano as mav
 
     rows: dict[int, list[tuple[float, float, float]]] = {}
     parser = FrameParser(datagram=True)
+    steps = DEFAULT_STEPS  # a telemetry frame is read at the steps of the link plan it was sent under
     for _, raw in read_tlog(tlog):
         for ev in parser.feed(raw):
             if not isinstance(ev, Frame) or ev.msgid not in OCEANO_MESSAGE_IDS:
                 continue
-            value = from_mavlink(ev.message)
-            samples = value.samples if isinstance(value, SampleBatch) else (
+            if isinstance(ev.message, mav.MAVLink_oceano_telemetry_message):
+                value = Telemetry.from_mavlink(ev.message, steps)
+            else:
+                value = from_mavlink(ev.message)
+            if isinstance(value, LinkPlan):
+                steps = value.step_mult
+            samples = value.samples if isinstance(value, (SampleBatch, Telemetry)) else (
                 (value,) if isinstance(value, VesselSample) else ())
             for smp in samples:
                 if smp.valid & Valid.X and smp.valid & Valid.Y:
@@ -189,6 +198,9 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finis
                    "kind": "standard" if sysid > cfg.boats else "oceano"}
         if sysid in gcs_summary and "uplink" in gcs_summary[sysid]:
             b["uplink"] = gcs_summary[sysid]["uplink"]
+        for key in ("join_s", "sample_age_p99_s"):  # first frame to slot; age of a sample when fused
+            if sysid in gcs_summary and key in gcs_summary[sysid]:
+                b[key] = gcs_summary[sysid][key]
         if sysid in sim_boats:
             sb = sim_boats[sysid]
             b["boat"] = {k: sb[k] for k in ("mission_complete", "frames_out", "frames_in") if k in sb}
@@ -216,6 +228,8 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finis
     gcs = _read_json(cfg.out / "gcs_summary.json")
     if gcs is not None:
         out["gcs_summary"] = gcs
+        if gcs.get("link_plans", {}).get("0"):
+            out["link_plan"] = gcs["link_plans"]["0"]
     consoles = {}
     for k in range(cfg.consoles):
         p = cfg.out / f"console{k + 1}.log"

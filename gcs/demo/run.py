@@ -59,6 +59,10 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+#: The guard between slots in wall seconds: the sped-up processes' scheduling jitter, and more.
+DEMO_GUARD_WALL_S = 0.004
+
+
 def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -78,7 +82,10 @@ def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, 
         lines += ["[[link]]", f'url = "udpin:127.0.0.1:{std_port}"', 'kind = "standard"', ""]
     lines += [
              "[zenoh]", 'mode = "router"', f'listen = ["tcp/127.0.0.1:{cfg.zenoh_port}"]', "",
-             "[planner]", f"spacing_m = {cfg.spacing_m}", ""]
+             "[planner]", f"spacing_m = {cfg.spacing_m}", "",
+             # Processes sped up X times see their wall-clock jitter (ms) X times longer in
+             # simulated time: the slots' guard grows with the speed (5 ms at real time).
+             "[radio]", f"guard_s = {DEMO_GUARD_WALL_S * max(1.0, cfg.speed):.4f}", ""]
     if mav_out_port is not None:
         lines += ["[mavlink_out]", f'url = "udpout:127.0.0.1:{mav_out_port}"', ""]
     for i in range(cfg.boats + cfg.standard_boats):

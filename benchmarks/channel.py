@@ -1,0 +1,211 @@
+"""The shared radio channel: how many boats, how fresh their samples, how fast they join.
+
+    python benchmarks/channel.py [--seconds 24] [--max-boats 16] [--seed 1]
+
+Three parts, all seeded and in process (GCS core, SITL boats and the radio model on one
+simulated clock, :class:`gcs.sitl.harness.Harness`):
+
+1. The levers of the denser frame, one after the other: bytes per boat-cycle and boats at 5 Hz
+   in a 1 s cycle from :func:`gcs.linkplan.plan_channel` (9600 8N1, 15 % uplink reserve), next
+   to the ideal budget (the entropy floor) and the standard MAVLink streams at ArduPilot's
+   default rates; and the residual section of a frame coded four ways (fixed per-batch widths
+   on deltas, Rice on deltas, Rice on predicted residuals), bits per sample next to the entropy
+   of the quantised residuals.
+2. For N = 1..``--max-boats`` boats switched on together at 5 % loss: the plan chosen, the
+   delivered sample rate per boat, the sample age at the GCS p50/p99, collisions, the join time
+   (switch-on to slot), the channel's utilisation, for today's encoding (OCEANO_TELEMETRY, the
+   join windows) and the one before it (OCEANO_SAMPLE_BATCH + HEARTBEAT + PATH_ACK, the peer).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
+
+from dialect import telemetry_codec as tc  # noqa: E402
+from dialect.budget import ARDUPILOT_STREAM_HZ, LinkParams, realistic_samples, standard_boat  # noqa: E402
+from dialect.codec import SAMPLE_FIELDS  # noqa: E402
+from dialect.messages import SampleBatch, Telemetry  # noqa: E402
+from dialect.stream import Frame, FrameParser  # noqa: E402
+from gcs.core import CoreConfig, GcsCore  # noqa: E402
+from gcs.linkplan import DEFAULT_STEPS, VesselTraffic, batch_frame_bytes, plan_channel, telemetry_frame_bytes  # noqa: E402
+from gcs.sitl.harness import Harness  # noqa: E402
+from planner import bundled_mission_path, load_mission  # noqa: E402
+from simulator.fleet import SimFleet  # noqa: E402
+from simulator.radio import RadioChannel, RadioParams  # noqa: E402
+from simulator.vehicle.config import VehicleConfig  # noqa: E402
+
+BPS = 960.0  # 9600 baud 8N1
+USABLE = 0.85 * BPS
+
+
+def _boats_1s(**kw) -> int:
+    """Boats planned at 5 Hz in a 1 s cycle (the most that keep both)."""
+    best = 0
+    for n in range(1, 40):
+        p = plan_channel([VesselTraffic(i) for i in range(1, n + 1)], **kw)
+        if p.rate_hz == 5.0 and p.cycle_s == 1.0:
+            best = n
+        else:
+            break
+    return best
+
+
+def _per_boat_bytes(**kw) -> float:
+    """Bytes (and guard, in bytes) a boat's slot takes per 1 s cycle at 5 Hz."""
+    p = plan_channel([VesselTraffic(1)], **kw)
+    return (p.slots[0].len_s + kw.get("guard_s", 0.005)) * BPS
+
+
+def levers() -> None:
+    print("1. the levers (5 Hz, 1 s cycle, 9600 8N1, 15 % uplink reserve; plan_channel)")
+    rows = [
+        ("today's encoding: SAMPLE_BATCH + HEARTBEAT + PATH_ACK, 10 ms guard", dict(encoding="batch", guard_s=0.01)),
+        ("+ status folded, residuals, Rice codes (TELEMETRY, full resolution)",
+         dict(steps=tc.FULL_STEPS, guard_s=0.01)),
+        ("+ steps tied to the noise (sigma/4)", dict(guard_s=0.01)),
+        ("+ guard from the radio's turnaround (5 ms)", dict()),
+        ("  the same, signed", dict(signed=True)),
+    ]
+    print(f"  {'lever':<72} {'B/boat-cycle':>12} {'boats':>6}")
+    for name, kw in rows:
+        print(f"  {name:<72} {_per_boat_bytes(**kw):>12.1f} {_boats_1s(**kw):>6d}")
+    frame = telemetry_frame_bytes(5, DEFAULT_STEPS)
+    print(f"  (frame sizes: SAMPLE_BATCH of 5 {batch_frame_bytes(5)} B, TELEMETRY of 5 full {telemetry_frame_bytes(5, tc.FULL_STEPS)} B, "
+          f"at sigma/4 {frame} B; the largest of a realistic run, with a path in the status)")
+    samples = realistic_samples(n=400)
+    times = [s.time_boot_ms for s in samples]
+    counts = [tc.quantize(s.values, int(s.valid), DEFAULT_STEPS) for s in samples]
+    floor = tc.residual_entropy_bits(times, counts, DEFAULT_STEPS)
+    ideal = 12 + 4 + (floor * 4 + 100) / 8  # one absolute sample (~100 bit) and four at the floor
+    std = standard_boat(LinkParams(), ARDUPILOT_STREAM_HZ, "ardupilot_default")
+    print(f"  ideal (entropy floor: one absolute sample, four residual samples at {floor:.1f} bit, no status): "
+          f"{ideal:.1f} B/boat-cycle, {int(USABLE // (ideal + 4.8))} boats")
+    print(f"  standard MAVLink streams at ArduPilot's default rates ({std.description}): "
+          f"{std.bytes_per_boat_s:.0f} B/boat-s, {std.max_boats} boats")
+    print()
+    print("  the residual section of a 5-sample frame at sigma/4 (bits per sample; fields and time steps)")
+    for name, bits in _residual_codings(times, counts).items():
+        print(f"  {name:<48} {bits:6.1f}")
+    print(f"  {'entropy of the quantised residuals (the floor)':<48} {floor:6.1f}")
+    print()
+
+
+def _residual_codings(times: list[int], counts: list[tuple[int, ...]]) -> dict[str, float]:
+    """Bits per further sample of 5-sample batches, coded four ways (same steps, same samples)."""
+    out = {"fixed widths on deltas (SAMPLE_BATCH's)": 0.0, "Rice on deltas": 0.0,
+           "Rice on predicted residuals (TELEMETRY's)": 0.0}
+    n = 0
+    for i in range(0, len(counts) - 4, 5):
+        cs, ts = counts[i:i + 5], times[i:i + 5]
+        deltas, resid = [[] for _ in SAMPLE_FIELDS], [[] for _ in SAMPLE_FIELDS]
+        dts = [ts[k] - ts[k - 1] for k in range(1, 5)]
+        for k in range(1, 5):
+            pred = tc.predict(cs[k - 1], dts[k - 1], DEFAULT_STEPS)
+            for f in range(len(SAMPLE_FIELDS)):
+                deltas[f].append(tc._residual(f, cs[k][f], cs[k - 1][f], DEFAULT_STEPS))
+                resid[f].append(tc._residual(f, cs[k][f], pred[f], DEFAULT_STEPS))
+        dt_bits = 5 + max(d.bit_length() for d in dts) * 4  # as SAMPLE_BATCH: a width, then fixed
+        fixed = dt_bits + sum(5 + 4 * max(((abs(v) * 2).bit_length() for v in col), default=0) for col in deltas)
+        zz = [[tc._zigzag(v) for v in col] for col in deltas]
+        zr = [[tc._zigzag(v) for v in col] for col in resid]
+        dt_rice = 9 + 3 + sum(tc.rice_bits(tc._zigzag(dts[j] - dts[j - 1]), 1) for j in range(1, 4))
+        rice_d = dt_rice + sum(3 + sum(tc.rice_bits(u, tc.best_k(c)) for u in c) for c in zz)
+        rice_r = dt_rice + sum(3 + sum(tc.rice_bits(u, tc.best_k(c)) for u in c) for c in zr)
+        out["fixed widths on deltas (SAMPLE_BATCH's)"] += fixed
+        out["Rice on deltas"] += rice_d
+        out["Rice on predicted residuals (TELEMETRY's)"] += rice_r
+        n += 4
+    return {k: v / n for k, v in out.items()}
+
+
+def run_fleet(n: int, seconds: float, seed: int, old: bool, mission) -> dict:
+    """N boats switched on together at 5 % loss; figures over the last third of the run."""
+    cfg = CoreConfig(origin=mission.origin, **({"encoding": "batch", "guard_s": 0.01, "step_fraction": 0.0}
+                                               if old else {}))
+    core = GcsCore(cfg)
+    sim = SimFleet(n, mission.origin, seed=seed, config=VehicleConfig(downlink="batch") if old else None)
+    radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
+    h = Harness(core, sim, radio, keep_states=False)
+    boot = {c.sysid: c.boot_s for c in sim.cores}
+    measure_from = seconds * 2 / 3
+    ages: list[float] = []
+    got: dict[int, int] = {}
+    parser = FrameParser(datagram=True)
+    receive = core.receive
+
+    def spy(link, addr, data, now_s):
+        if now_s >= measure_from:
+            for f in parser.feed(data):
+                if isinstance(f, Frame) and f.msgid in (54001, 54008):
+                    try:
+                        msg = (SampleBatch.from_mavlink(f.message) if f.msgid == 54001
+                               else Telemetry.from_mavlink(f.message, DEFAULT_STEPS))
+                    except ValueError:
+                        continue
+                    for s in msg.samples:
+                        ages.append(now_s - (boot[f.sysid] + s.t_s))
+                    got[f.sysid] = got.get(f.sysid, 0) + len(msg.samples)
+        return receive(link, addr, data, now_s)
+
+    core.receive = spy
+    joined: dict[int, float] = {}
+    coll_at, busy_at = 0, 0.0
+    while h.t_s < seconds - 1e-9:
+        h.run(0.1)
+        for c in sim.cores:
+            if c.schedule.plan is not None and c.sysid not in joined:
+                joined[c.sysid] = h.t_s
+        if h.t_s < measure_from:
+            coll_at = radio.stats.collisions
+            busy_at = radio.stats.busy_s
+    window = seconds - measure_from
+    plan = core.plan
+    a = np.array(ages) if ages else np.array([math.nan])
+    return {
+        "plan": f"{len(plan.slots)}x {plan.rate_hz:g} Hz / {plan.cycle_s:g} s" if plan else "-",
+        "rate": sum(got.values()) / max(1, n) / window,
+        "age50": float(np.percentile(a, 50)), "age99": float(np.percentile(a, 99)),
+        "coll": radio.stats.collisions, "coll_steady": radio.stats.collisions - coll_at,
+        "join": max(joined.values()) if len(joined) == n else math.inf,
+        "util": (radio.stats.busy_s - busy_at) / window,
+    }
+
+
+def fleets(seconds: float, max_boats: int, seed: int) -> None:
+    mission = load_mission(bundled_mission_path())
+    print(f"2. N boats switched on together, 5 % loss, {seconds:g} simulated s each (figures over the last third;"
+          " join: switch-on to the last boat's slot)")
+    head = (f"  {'N':>3} | {'plan':<18} {'Hz/boat':>7} {'age p50':>7} {'p99':>6} {'coll':>5} {'steady':>6} "
+            f"{'join s':>6} {'util':>5} | peer: {'plan':<18} {'Hz/boat':>7} {'p99':>6} {'coll':>5} {'join s':>6}")
+    print(head)
+    t0 = time.perf_counter()
+    for n in range(1, max_boats + 1):
+        new = run_fleet(n, seconds, seed, False, mission)
+        old = run_fleet(n, seconds, seed, True, mission)
+        print(f"  {n:>3} | {new['plan']:<18} {new['rate']:>7.2f} {new['age50']:>7.2f} {new['age99']:>6.2f} "
+              f"{new['coll']:>5d} {new['coll_steady']:>6d} {new['join']:>6.1f} {new['util']:>5.0%} | "
+              f"      {old['plan']:<18} {old['rate']:>7.2f} {old['age99']:>6.2f} {old['coll']:>5d} {old['join']:>6.1f}",
+              flush=True)
+    print(f"  ({time.perf_counter() - t0:.0f} s of wall time)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=24.0, help="simulated seconds per fleet run")
+    parser.add_argument("--max-boats", type=int, default=16)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    levers()
+    fleets(args.seconds, args.max_boats, args.seed)
+
+
+if __name__ == "__main__":
+    main()
