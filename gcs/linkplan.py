@@ -1,8 +1,8 @@
 """Time-division plan of the shared half-duplex channel.
 
 The GCS owns the airtime. Each cycle (1 s by default) starts with the GCS's HEARTBEAT beacon
-and the GCS's uplink slot, then the join window for vessels without a slot (while there is
-room); the vessel slots fill the cycle from its end. Every oceano vessel gets a slot long enough for one cycle of
+and the GCS's uplink slot, then the vessel slots, then the join window for vessels without a
+slot (while there is room). Every oceano vessel gets a slot long enough for one cycle of
 its telemetry plus a guard time, the radio's turnaround (a setting: ``guard_s``). A cycle of
 telemetry is one ``OCEANO_TELEMETRY`` frame per batch: the samples at the steps the plan
 gives (tied to the sensors' noise, :func:`dialect.telemetry_codec.steps_for_sigma`) with the
@@ -43,7 +43,7 @@ DEFAULT_STEPS = tc.steps_for_sigma(DEFAULT_SIGMAS)
 #: A join request's minislot (s): a HEARTBEAT's 22 ms and a guard; and how many a window has at most.
 DEFAULT_JOIN_MINISLOT_S = 0.03
 MAX_JOIN_MINISLOTS = 24
-JOIN_SHARE = 0.6  # of the free airtime, for the join window (the GCS's slot has the rest)
+JOIN_SHARE = 0.6  # of the airtime free after the slots, for the join window
 
 
 @dataclass(frozen=True)
@@ -184,22 +184,22 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
     if (rate, cycle) != (rate_hz, cycle_s):
         notes.append(f"asked {rate_hz:g} Hz in a {cycle_s:g} s cycle; the channel holds {rate:g} Hz in a "
                      f"{cycle:g} s cycle (batches of {batch})")
-    # Vessel slots fill the cycle from its end backwards, in ``order``: a vessel that joins takes
-    # the slot before the others and moves none of them. What is free in front of them is the
-    # join window (``JOIN_SHARE`` of it) and the GCS's slot (the rest, at least the reserve): the
-    # uplink is widest while a fleet joins and has most setup to send.
-    block = cycle - per * len(oceano)
-    free = block - uplink_reserve * cycle - contention_per_s * cycle
+    # The GCS's slot opens the cycle, then the vessel slots in ``order`` (a vessel that joins
+    # takes the next slot and moves none of the others), then the join window (``JOIN_SHARE``
+    # of what is free after them). The rest stays free: a boat whose clock runs a little slow
+    # (a sped-up simulation on a busy machine) still ends its slot before the next beacon.
+    gcs_slot = uplink_reserve * cycle
+    beacon_s = HEARTBEAT_BYTES / bps  # vessels time their slots from the end of the beacon
+    slots = [Slot(sysid, round(gcs_slot + i * per - beacon_s, 3), round(per - guard_s, 3))
+             for i, sysid in enumerate(oceano)]
+    free_from = gcs_slot + per * len(oceano)
+    free = cycle - free_from - contention_per_s * cycle
     join_len = 0.0
     if join_minislot_s > 0 and free >= 2 * join_minislot_s:
         join_len = join_minislot_s * min(MAX_JOIN_MINISLOTS, max(2, int(free * JOIN_SHARE / join_minislot_s)))
-    gcs_slot = block - join_len - contention_per_s * cycle
-    beacon_s = HEARTBEAT_BYTES / bps  # vessels time their slots from the end of the beacon
-    slots = [Slot(sysid, round(cycle - (i + 1) * per - beacon_s, 3), round(per - guard_s, 3))
-             for i, sysid in enumerate(oceano)]
     return ChannelPlan(plan_id, cycle, rate, batch, gcs_slot, tuple(slots), contention_per_s * cycle,
                        need / cycle, bps, tuple(notes), steps if encoding == "telemetry" else tc.FULL_STEPS, guard_s,
-                       round(block - join_len - beacon_s, 3), join_len)
+                       round(free_from - beacon_s, 3), join_len)
 
 
 def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = False, max_cycle_s: float = 4.0,

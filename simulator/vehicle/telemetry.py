@@ -157,15 +157,21 @@ class Telemetry:
             # cycle goes, so a slot taken by an answer costs samples, never a growing backlog.
             self.samples_dropped += len(self._samples) - batch_len
             del self._samples[:-batch_len]
-        if len(self._samples) >= batch_len and (self._live is None or self._live.taken):
+        if len(self._samples) >= batch_len and (self._live is None or self._live.taken
+                                                 or not self.tx.holds(self._live)):
             steps = plan.step_mult if plan is not None else tc.FULL_STEPS
             self._live = _LiveFrame(self, steps)
             self.tx.queue(self._live)
 
-    def take_samples(self) -> tuple[VesselSample, ...]:
-        """The samples waiting for the telemetry frame that goes on the air now."""
-        out, self._samples = tuple(self._samples), []
-        return out
+    @property
+    def waiting(self) -> list[VesselSample]:
+        """The samples waiting for the next telemetry frame, oldest first."""
+        return self._samples
+
+    def took(self, n: int) -> None:
+        """The frame going on the air carries the newest ``n`` waiting samples: the older are dropped."""
+        self.samples_dropped += len(self._samples) - n
+        self._samples = []
 
     def status(self) -> tc.Status:
         """What the telemetry frame says of the boat: its HEARTBEAT's facts and its path progress."""
@@ -338,31 +344,50 @@ class Telemetry:
 
 class _LiveFrame:
     """A telemetry frame built when it goes on the air, not when it was queued: it takes the
-    newest samples then, and its status answers a window received while it waited for the slot."""
+    newest samples then, and its status answers a window received while it waited for the slot.
 
-    __slots__ = ("_telemetry", "_samples", "_steps")
+    Sized for what is left of the slot (:meth:`fit`): late in it, or longer than planned, it
+    leaves out its oldest samples, down to half of them; with less room than that it waits for
+    the next slot whole. Nothing is taken before it is packed for the air.
+    """
+
+    __slots__ = ("_telemetry", "_steps", "_keep", "sent")
 
     def __init__(self, telemetry: Telemetry, steps: tuple[int, ...]) -> None:
-        self._telemetry, self._samples, self._steps = telemetry, None, steps
+        self._telemetry, self._steps = telemetry, steps
+        self._keep: int | None = None  # newest samples to carry (None: all waiting)
+        self.sent = False
 
     @property
     def taken(self) -> bool:
-        """Whether it has taken its samples (it was sized for the slot: it goes as it is)."""
-        return self._samples is not None
+        """Whether it went on the air (a new frame may then be queued)."""
+        return self.sent
 
-    def _frame(self) -> TelemetryFrame:
-        if self._samples is None:
-            self._samples = self._telemetry.take_samples()
-        return TelemetryFrame(self._samples, self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS)
+    def _frame(self, samples) -> TelemetryFrame:
+        return TelemetryFrame(tuple(samples), self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS)
+
+    def _samples(self):
+        waiting = self._telemetry.waiting
+        return waiting[-self._keep:] if self._keep else waiting
 
     def fit(self, max_bytes: int) -> None:
-        """Drop the oldest samples until the frame packs to at most ``max_bytes`` (one stays)."""
-        while len(self._frame().to_mavlink().pack(self._telemetry.scratch)) > max_bytes and len(self._samples) > 1:
-            self._telemetry.samples_dropped += 1
-            self._samples = self._samples[1:]
+        waiting = self._telemetry.waiting
+        n = len(waiting)
+        self._keep = None
+        for k in range(n, (n + 1) // 2 - 1, -1):
+            if k and len(self._frame(waiting[-k:]).to_mavlink().pack(self._telemetry.scratch)) <= max_bytes:
+                self._keep = k
+                return
+
+    def measure(self) -> int:
+        """Bytes on the air of the frame as it would go now."""
+        return len(self._frame(self._samples()).to_mavlink().pack(self._telemetry.scratch))
 
     def pack(self, mav_obj) -> bytes:
-        return self._frame().to_mavlink().pack(mav_obj)
+        samples = self._samples()
+        self._telemetry.took(len(samples))
+        self.sent = True
+        return self._frame(samples).to_mavlink().pack(mav_obj)
 
 
 __all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heading_cdeg", "heartbeat_message",

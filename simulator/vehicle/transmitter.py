@@ -36,6 +36,8 @@ class FitsSlot(Protocol):
 
     def fit(self, max_bytes: int) -> None: ...
 
+    def measure(self) -> int: ...
+
     def pack(self, mav_obj) -> bytes: ...
 
 
@@ -174,6 +176,10 @@ class Transmitter:
             self.stats["telemetry_dropped"] += 1
         self._telem.append(out)
 
+    def holds(self, msg) -> bool:
+        """Whether ``msg`` still waits in a queue (it may have been dropped)."""
+        return any(o.msg is msg for o in self._telem) or any(o.msg is msg for o in self._acks)
+
     def airtime_s(self, nbytes: int) -> float:
         """Seconds the transmitter needs for ``nbytes``."""
         return nbytes * self.config.bits_per_byte / self.config.baud
@@ -222,11 +228,12 @@ class Transmitter:
                 start = max(start, self._free_at)
             q = self._acks if self._acks else self._telem
             out = q[0]
-            if isinstance(out.msg, FitsSlot) and slot_end < math.inf:
+            if isinstance(out.msg, FitsSlot):
                 # Built for what is left of the slot: late in it, or longer than planned, it sheds
                 # its oldest samples rather than wait a cycle or run into the next boat's slot.
-                out.msg.fit(int((slot_end - start) * self.config.baud / self.config.bits_per_byte))
-                out.length = 0
+                if slot_end < math.inf:
+                    out.msg.fit(int((slot_end - start) * self.config.baud / self.config.bits_per_byte))
+                out.length = out.msg.measure()
             if not out.length:
                 out.length = len(out.msg.pack(self._scratch))
             air = self.airtime_s(out.length)

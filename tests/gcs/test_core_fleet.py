@@ -54,23 +54,21 @@ def test_a_fleet_found_at_once_is_planned_a_few_times_and_the_cycle_sends_the_la
 
 def test_the_gcs_frames_carry_consecutive_sequence_numbers_when_its_slot_is_full() -> None:
     # Each boat counts gaps in the GCS's sequence as lost uplink frames: a frame that did not
-    # fit the slot must not have taken a number. 600 baud at 1 Hz: the three vessels' slots leave
-    # the GCS a slot of a few dozen bytes, less than the setup it has to send.
-    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, uplink_reserve=0.04, baud=600, join_minislot_s=0.0))
+    # fit the slot must not have taken a number. A 4 % uplink reserve (17 bytes after the beacon)
+    # holds no setup frame: only the beacon goes.
+    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, uplink_reserve=0.04, join_minislot_s=0.0))
     core.add_link("radio")
     actions = []
     for sysid in (1, 2, 3):
         actions += core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid), 0.0)
-    budget = core.plans[0].uplink_bytes_per_cycle
+    assert 12 <= core.plans[0].uplink_bytes_per_cycle < 26
     for k in range(12):
         for sysid in (1, 2, 3):  # the boats keep talking (a lost boat is sent no beacon)
             core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid, 1000 * k + 1000), float(k))
         actions += core.tick(float(k))
     frames = list(dict.fromkeys(a.data for a in actions if isinstance(a, Send)))  # a beacon goes to every boat
     sent = [f for data in frames for f in FrameParser(datagram=True).feed(data) if isinstance(f, Frame)]
-    assert len(sent) >= 4 and mav.MAVLINK_MSG_ID_HEARTBEAT in {f.msgid for f in sent}
-    setup = [f for f in sent if f.msgid != mav.MAVLINK_MSG_ID_HEARTBEAT]
-    assert all(len(f.raw) <= budget for f in setup) and len(setup) < 3 * 2 * 12  # not all of it fit
+    assert len(sent) >= 6 and {f.msgid for f in sent} == {mav.MAVLINK_MSG_ID_HEARTBEAT}
     seqs = [f.seq for f in sent]
     assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:])), seqs
 

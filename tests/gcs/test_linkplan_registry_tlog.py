@@ -23,7 +23,6 @@ def test_plan_fits_the_cycle_and_slots_do_not_overlap(n: int) -> None:
     beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s  # vessels time their slots from the beacon's end
     edges = sorted([(0.0, plan.gcs_slot_s), (beacon_s + plan.join_start_s, beacon_s + plan.join_start_s + plan.join_len_s)]
                    + [(beacon_s + s.start_s, beacon_s + s.start_s + s.len_s) for s in plan.slots])
-    assert plan.gcs_slot_s >= 0.15 - 1e-9  # the reserve, at least
     for (a0, a1), (b0, b1) in zip(edges, edges[1:]):
         assert a1 <= b0 + 5e-4  # slot times go on the wire in whole ms
     assert edges[-1][1] <= plan.cycle_s + 1e-9
