@@ -19,7 +19,6 @@ from dialect.messages import (
     PathAck,
     PathWindow,
     Result,
-    SampleBatch,
     UplinkAck,
 )
 from dialect.stream import Encoder, Frame, FrameParser
