@@ -121,7 +121,7 @@ def test_a_silent_vessel_is_forgotten_and_never_gets_an_old_path_id_back() -> No
 
 def test_the_lost_timeout_follows_a_long_cycle() -> None:
     core = GcsCore(CoreConfig(lost_after_s=3.0, rate_hz=5.0))
-    for sysid in range(1, 13):  # twelve boats need a longer cycle than 1 s
+    for sysid in range(1, 16):  # fifteen boats need a longer cycle than 1 s
         core.receive("l", ("h", sysid), _frames(sysid, n=5)[0], 0.0)
     core.tick(0.0)
     cycle = core.plan.cycle_s
@@ -129,7 +129,7 @@ def test_the_lost_timeout_follows_a_long_cycle() -> None:
     # A vessel heard once per cycle is never declared lost.
     lost = []
     for k in range(1, 5):
-        for sysid in range(1, 13):
+        for sysid in range(1, 16):
             core.receive("l", ("h", sysid), _frames(sysid, n=5)[0], k * cycle - 0.01)
         lost += [a for a in core.tick(k * cycle) if type(a).__name__ == "Alive" and not a.alive]
     assert not lost

@@ -76,11 +76,11 @@ def test_each_network_gets_its_own_beacon_plan_and_targets() -> None:
     core.receive("radio0", "a", _frames(5)[0], 0.0)
     core.receive("radio1", "b", _frames(5)[0], 0.0)
     core.receive("radio1", "b", _frames(6)[0], 0.0)
-    acts = core.tick(0.0)
+    acts = core.tick(0.0) + core.tick(1.0)  # two cycles: the join window takes room in the first
     for link, n_boats in (("radio0", 1), ("radio1", 2)):
         frames = _decode(acts, link)
         beacons = [f for f in frames if f.message.msgname == "HEARTBEAT"]
-        assert len(beacons) == 1 and beacons[0].sysid == 255
+        assert len(beacons) == 2 and {b.sysid for b in beacons} == {255}
         plans = [f.message for f in frames if f.message.msgname == "OCEANO_LINK_PLAN"]
         assert sorted(p.target_system for p in plans) == [5, 6][:n_boats]
         assert {p.plan_id for p in plans} == {core.plans[0 if link == "radio0" else 1].plan_id}

@@ -109,7 +109,9 @@ def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> N
     assert service.core.stats["bad_frames"] >= 12
     # The boats heard the beacon and their setup uplink.
     names = {e.message.msgname for d in uplink for e in FrameParser(datagram=True).feed(d) if isinstance(e, Frame)}
-    assert {"HEARTBEAT", "OCEANO_ORIGIN", "OCEANO_LINK_PLAN"} <= names
+    # (within the run's ~1.8 s: the beacon, the join window, the origins; the link plans follow
+    # in the next cycle when the join window took the room of the second)
+    assert {"HEARTBEAT", "OCEANO_ORIGIN", "OCEANO_JOIN_WINDOW"} <= names, names
     # MAVLink out: one system per boat, positions from the fused state.
     systems = {f.sysid for f in frames if f.message.msgname == "HEARTBEAT"}
     assert systems == {1, 2, 9}

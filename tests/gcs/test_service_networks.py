@@ -100,7 +100,8 @@ def test_one_system_id_on_two_networks_is_two_vessels_end_to_end() -> None:
     for n in (0, 1):
         names = {f.message.msgname for f in heard[n]}
         assert {"HEARTBEAT", "OCEANO_ORIGIN", "OCEANO_LINK_PLAN"} <= names, (n, names)
-        targets = {f.message.target_system for f in heard[n] if hasattr(f.message, "target_system")}
+        targets = {f.message.target_system for f in heard[n] if hasattr(f.message, "target_system")
+                   and f.message.msgname != "OCEANO_JOIN_WINDOW"}  # the join window goes to all (0)
         assert targets == {SYSID}, (n, targets)
     holds = {n: [f for f in heard[n] if f.message.msgname == "COMMAND_LONG"
                  and f.message.command == mav.MAV_CMD_DO_SET_MODE] for n in (0, 1)}
