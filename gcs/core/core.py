@@ -42,7 +42,7 @@ from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
 from planner import VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
-from ..fusion import FusedState, Fusion
+from ..fusion import FusedState, Fusion, report_interval_s
 from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
@@ -74,7 +74,7 @@ class GcsCore:
         self.config = config
         self._steps = config.steps  # of every plan the core makes: the telemetry it decodes
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
-        self.fusion = fusion or Fusion()
+        self.fusion = fusion or Fusion(standard_interval_s=report_interval_s(self.standard_rates_hz))
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
         # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),
@@ -239,6 +239,7 @@ class GcsCore:
         if v is None:
             v = self.vessels[vid] = Vessel(vid, kind=kind)
         v.kind = kind
+        self.fusion.set_kind(vid, kind)
         for ev in self.registry.seen(vid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind):
             actions.extend(self._registry_event(ev, now_s))
         if heartbeat:
@@ -704,6 +705,24 @@ class GcsCore:
 
     def _cmd_resume(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
         return self._cmd_hold(args, now_s, MODE_AUTO)
+
+    def _cmd_arm(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        vid, armed = args["vessel"], args["armed"]
+        v = self._vessel(vid)
+        if not v.oceano:
+            return {"vessel": vid, "queued": ["arm" if armed else "disarm"]}, [Drive(vid, "arm" if armed else "disarm")]
+        assert v.commands is not None
+        v.commands.submit(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1 if armed else 0)
+        return {"vessel": vid, "sysid": v.sysid, "queued": ["arm" if armed else "disarm"]}, []
+
+    def _cmd_mode(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        return self._cmd_hold(args, now_s, int(RoverMode[args["mode"]]))
+
+    def _cmd_goto(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+        vid = args["vessel"]
+        actions = self.assign_path(vid, np.asarray([args["point"]], dtype=float)) + self.set_mode(vid, MODE_AUTO)
+        v = self.vessels[vid]
+        return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
 
     def _cmd_set_rates(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
         rate = args.get("rate_hz", self.config.rate_hz)
