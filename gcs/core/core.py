@@ -47,20 +47,22 @@ from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
 from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
-from . import durability, paths
+from . import downlink, durability, paths
 from .channel import Channel
 from .keys import FleetKeys
 from .commands import CommandError, validate
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
-from .transmit import Transmitter
+from .transmit import JoinSettings, Transmitter
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
 #: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
 LOST_CYCLES = 2.5
+#: A vessel heard for the first time is not declared lost for this many cycles while it waits for its slot.
+JOIN_GRACE_CYCLES = 10
 
 
 class GcsCore:
@@ -70,6 +72,7 @@ class GcsCore:
                  signing_key: bytes | None = None, vessel_keys: Mapping[int, bytes] | None = None,
                  wall: Callable[[], float] | None = None) -> None:
         self.config = config
+        self._steps = config.steps  # of every plan the core makes: the telemetry it decodes
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
         self.fusion = fusion or Fusion(standard_interval_s=report_interval_s(self.standard_rates_hz))
         self.vessels: dict[int, Vessel] = {}
@@ -303,15 +306,24 @@ class GcsCore:
                 v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
                 v.system_status = msg.system_status
                 v.mav_type = msg.type
-            elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH):
-                value = dm.from_mavlink(msg)
-                samples = value.samples if isinstance(value, dm.SampleBatch) else (value,)
+            elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH,
+                           mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY):
+                if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
+                    value = dm.Telemetry.from_mavlink(msg, self._steps)
+                    if downlink.apply_status(v, value, now_s):
+                        self.dirty.add(vid)
+                else:
+                    value = dm.from_mavlink(msg)
+                samples = value.samples if isinstance(value, (dm.SampleBatch, dm.Telemetry)) else (value,)
                 first = samples[0].time_boot_ms
                 if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
                     self.fusion.reset(vid)  # the vessel rebooted: its clock started again
                     actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", vid))
                 v.last_boot_ms = samples[-1].time_boot_ms
                 pending.setdefault(vid, []).extend(samples)
+                if v.ages is None:
+                    v.ages = downlink.SampleAges()
+                v.ages.add(now_s, (s.t_s for s in samples))
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 ack = dm.PathAck.from_mavlink(msg)
                 if v.path is not None:  # an oceano vessel's: a PathUplink
@@ -326,11 +338,17 @@ class GcsCore:
                         item.done = True
                         if ack.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
                             v.plan_id_acked = ack.ref
+                            v.plan_acked = item.message
+                            self.registry.hold(vid, -math.inf)  # joined: it speaks every cycle now
+                            if v.join_s is None:
+                                v.join_s = round(now_s - self.registry.vessels[vid].first_seen_s, 3)
                 v.setup = [i for i in v.setup if not i.done]
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN:
                 origin = dm.Origin.from_mavlink(msg)
                 if msg.target_system == 0 and not self._same_origin(origin):
                     self._queue_origin(v)
+                elif msg.target_system == 0:  # it holds ours already: one setup frame less to send
+                    v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_ORIGIN]
             elif msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
                 if v.commands is not None and v.commands.on_ack(msg.command, msg.result):
                     if msg.result != mav.MAV_RESULT_ACCEPTED:
@@ -381,6 +399,8 @@ class GcsCore:
                 v.commands = CommandUplink(v.sysid, timing=self.config.timing)
             self._queue_origin(v)
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
+            # Joining: silent until its slot comes; nothing is declared lost meanwhile.
+            self.registry.hold(ev.vid, now_s + JOIN_GRACE_CYCLES * max(self.config.cycle_s, ch.plan.cycle_s if ch.plan else 0))
             if ch.plan is None or ch.plan.slot_of(v.sysid) is None:
                 # at the next flush or tick: a fleet appearing at once is planned once, not
                 # once per vessel (a thousand replans of 250-vessel networks took a second)
@@ -456,7 +476,9 @@ class GcsCore:
         c = self.config
         return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
                             uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
-                            plan_id=plan_id)
+                            plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
+                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
+                            join_minislot_s=c.join_minislot_s)
 
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])
@@ -472,7 +494,11 @@ class GcsCore:
         self.registry.lost_after_s = max(self.config.lost_after_s,
                                          LOST_CYCLES * max(p.cycle_s for p in self.plans.values()))
         for slot in plan.slots:
-            self._queue_plan(self.vessels[network * STRIDE + slot.sysid])
+            v = self.vessels[network * STRIDE + slot.sysid]
+            if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
+                v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
+            else:
+                self._queue_plan(v)
         std = len(active) - len(plan.slots)
         return [Notice("info", f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
                                + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
@@ -515,7 +541,8 @@ class GcsCore:
         records = self.registry.vessels
         vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members)
                                if not records[vid].lost) if v is not None and v.oceano]
-        return self.transmitter.cycle(now_s, ch, vessels)
+        c = self.config
+        return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(c.join_minislot_s, c.join_every_cycles))
 
     # ----------------------------------------------------------------- payloads
     def state_payload(self, v: Vessel) -> dict:

@@ -59,6 +59,10 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+#: The guard between slots in wall seconds: the sped-up processes' scheduling jitter, and more.
+DEMO_GUARD_WALL_S = 0.004
+
+
 def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -78,7 +82,10 @@ def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, 
         lines += ["[[link]]", f'url = "udpin:127.0.0.1:{std_port}"', 'kind = "standard"', ""]
     lines += [
              "[zenoh]", 'mode = "router"', f'listen = ["tcp/127.0.0.1:{cfg.zenoh_port}"]', "",
-             "[planner]", f"spacing_m = {cfg.spacing_m}", ""]
+             "[planner]", f"spacing_m = {cfg.spacing_m}", "",
+             # Processes sped up X times see their wall-clock jitter (ms) X times longer in
+             # simulated time: the slots' guard grows with the speed (5 ms at real time).
+             "[radio]", f"guard_s = {DEMO_GUARD_WALL_S * max(1.0, cfg.speed):.4f}", ""]
     if mav_out_port is not None:
         lines += ["[mavlink_out]", f'url = "udpout:127.0.0.1:{mav_out_port}"', ""]
     if cfg.survey:
@@ -328,12 +335,12 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
     procs.start("gcs", PY + ["gcs", "--config", str(gcs_toml), "--time-scale", str(cfg.speed),
                              "--summary-out", str(cfg.out / "gcs_summary.json"), "-v"])
     procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                              f"udpout:127.0.0.1:{gcs_port}", "--baud", str(9600 * cfg.speed), "--loss",
+                              f"udpout:127.0.0.1:{gcs_port}", "--speed", str(cfg.speed), "--loss",
                               str(cfg.loss), "--seed", str(cfg.seed), "--stats-json",
                               str(cfg.out / "link.json")])
     if cfg.standard_boats:
         procs.start("link_std", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{std_boats_port}", "--gcs-side",
-                                      f"udpout:127.0.0.1:{std_gcs_port}", "--baud", str(9600 * cfg.speed),
+                                      f"udpout:127.0.0.1:{std_gcs_port}", "--speed", str(cfg.speed),
                                       "--loss", str(cfg.loss), "--seed", str(cfg.seed + 1), "--stats-json",
                                       str(cfg.out / "link_std.json"), "--csma"])
     time.sleep(0.5)  # the router and the relay bind before the boats talk

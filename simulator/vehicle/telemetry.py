@@ -3,11 +3,14 @@
 Builders of the HEARTBEAT (an ArduPilot Rover boat: ``MAV_TYPE_SURFACE_BOAT`` with Rover mode
 numbers), the standard streams and the messages clients request (GLOBAL_POSITION_INT, ATTITUDE,
 SYS_STATUS, MISSION_CURRENT, GPS_RAW_INT, VFR_HUD, AUTOPILOT_VERSION, HOME_POSITION,
-GPS_GLOBAL_ORIGIN), the oceano PATH_ACK progress report and the oceano sample batches.
-:class:`Telemetry` decides when each periodic message is due (heartbeat at 1 Hz, streams at
-their interval or the link plan's, the origin report until the GCS sets one, progress once per
-cycle under a link plan) and hands it to the :class:`~simulator.vehicle.transmitter.Transmitter`,
-keyed so that a newer value replaces a queued older one.
+GPS_GLOBAL_ORIGIN), the oceano PATH_ACK progress report and the oceano telemetry frames
+(``OCEANO_TELEMETRY``: samples at the link plan's steps with the status folded in, or the
+older OCEANO_SAMPLE_BATCH with ``downlink="batch"``). :class:`Telemetry` decides when each
+periodic message is due (heartbeat at 1 Hz, streams at their interval or the link plan's, the
+origin report until the GCS sets one, progress once per cycle under a link plan) and hands it
+to the :class:`~simulator.vehicle.transmitter.Transmitter`, keyed so that a newer value
+replaces a queued older one. With telemetry frames the status they carry replaces the
+HEARTBEAT, the PATH_ACK progress report and the answer to an accepted window under a link plan.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from typing import TYPE_CHECKING
 
 from dialect._generated import oceano as mav
 from dialect.angles import wrap_angle
-from dialect.messages import Origin, PathAck, Result, VesselSample, WINDOW_LAST, split_batches
+from dialect import telemetry_codec as tc
+from dialect.messages import Origin, PathAck, Result, Telemetry as TelemetryFrame, VesselSample, WINDOW_LAST, split_batches
 from dialect.modes import RoverMode
 from dialect.stream import Frame
 from simulator.sensors import SensorReading
@@ -123,6 +127,9 @@ class Telemetry:
         self.tx = tx
         self.helm = helm
         self._samples: list[VesselSample] = []
+        self._live: _LiveFrame | None = None  # the telemetry frame queued, until it takes its samples
+        self.scratch = mav.MAVLink(None, sysid, mav.MAV_COMP_ID_AUTOPILOT1)  # packs to measure, no sequence spent
+        self.samples_dropped = 0
         self._last_sample_s = -math.inf
         self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
         self._next_due: dict[object, float] = {}
@@ -135,6 +142,8 @@ class Telemetry:
     def sample(self, reading: SensorReading) -> None:
         """Take one sensor reading into the next sample batch (at the plan's or the free rate)."""
         plan = self.schedule.plan
+        if self.schedule.quiet(reading.t_s):
+            return  # asking for a slot: nothing but the request goes on the air
         rate = plan.sample_rate_hz if plan is not None else self.config.free_rate_hz
         if reading.t_s - self._last_sample_s < 1.0 / rate - 1e-6:
             return
@@ -143,10 +152,46 @@ class Telemetry:
         vals[0], vals[1] = self.frame.to_reported(vals[0], vals[1])
         self._samples.append(VesselSample.from_readings(self.time_boot_ms(reading.t_s), vals, reading.valid))
         batch_len = plan.batch_len if plan is not None else self.config.free_batch_len
-        if len(self._samples) >= batch_len:
-            for batch in split_batches(self._samples, batch_len):
-                self.tx.queue(batch.to_mavlink())
-            self._samples = []
+        if self.config.downlink == "batch":
+            if len(self._samples) >= batch_len:
+                for batch in split_batches(self._samples, batch_len):
+                    self.tx.queue(batch.to_mavlink())
+                self._samples = []
+            return
+        if len(self._samples) > batch_len:
+            # The frame waiting for the slot takes the newest batch: under a plan one frame a
+            # cycle goes, so a slot taken by an answer costs samples, never a growing backlog.
+            self.samples_dropped += len(self._samples) - batch_len
+            del self._samples[:-batch_len]
+        if len(self._samples) >= batch_len and (self._live is None or self._live.taken
+                                                 or not self.tx.holds(self._live)):
+            steps = plan.step_mult if plan is not None else tc.FULL_STEPS
+            self._live = _LiveFrame(self, steps)
+            self.tx.queue(self._live)
+
+    @property
+    def waiting(self) -> list[VesselSample]:
+        """The samples waiting for the next telemetry frame, oldest first."""
+        return self._samples
+
+    def took(self, n: int) -> None:
+        """The frame going on the air carries the newest ``n`` waiting samples: the older are dropped."""
+        self.samples_dropped += len(self._samples) - n
+        self._samples = []
+
+    def status(self) -> tc.Status:
+        """What the telemetry frame says of the boat: its HEARTBEAT's facts and its path progress."""
+        helm = self.helm
+        ack = self.path_ack(Result.ACCEPTED)
+        path = (ack.path_id, ack.held_end, ack.current_index, bool(ack.flags & WINDOW_LAST)) if ack.path_id else None
+        return tc.Status(int(helm.mode), bool(helm.armed), bool(helm.follower.failsafe), path)
+
+    @property
+    def folds_status(self) -> bool:
+        """Whether the telemetry frames' status stands for the HEARTBEAT, the progress PATH_ACK and
+        the answer to an accepted window: under a link plan, whose slots hold one frame a batch."""
+        return (self.config.downlink == "telemetry" and not self.config.standard_only
+                and self.schedule.plan is not None)
 
     def path_ack(self, result: Result, ev: Frame | None = None) -> PathAck:
         """PATH_ACK for the oceano path held (all zero when none): to ``ev``'s sender, or the GCS."""
@@ -210,7 +255,8 @@ class Telemetry:
         """Queue what is due at ``now_s``."""
         cfg = self.config
         tx = self.tx
-        if self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
+        quiet = self.schedule.quiet(now_s)  # then the request in its minislot is all that goes
+        if not self.folds_status and not quiet and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
             tx.queue(self.heartbeat(), key="heartbeat")
         for msgid in STANDARD_STREAMS:
             if self._due(msgid, now_s, self.stream_interval_s(msgid)):
@@ -220,7 +266,7 @@ class Telemetry:
         origin = self.frame.origin
         if not self.frame.from_gcs and self._due("origin", now_s, cfg.origin_interval_s):
             tx.queue(Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink(), key="origin")
-        if self.helm.following is Following.PATH:
+        if self.helm.following is Following.PATH and not self.folds_status:
             cycle_start = self.schedule.cycle_start(now_s)
             if cycle_start is not None:
                 # Cycles are told apart by their start time: a beacon restarts the count.
@@ -230,6 +276,13 @@ class Telemetry:
                     tx.queue(self.path_ack(Result.ACCEPTED).to_mavlink(), key="progress")
             elif self._due("progress", now_s, cfg.progress_interval_s):
                 tx.queue(self.path_ack(Result.ACCEPTED).to_mavlink(), key="progress")
+
+    def join_request(self):
+        """What the boat sends in a join window's minislot: its origin report, else its HEARTBEAT."""
+        origin = self.frame.origin
+        if not self.frame.from_gcs and not self.config.standard_only:
+            return Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink()
+        return self.heartbeat()
 
     # -- standard messages -------------------------------------------------------------------
     def heartbeat(self) -> mav.MAVLink_heartbeat_message:
@@ -296,6 +349,54 @@ class Telemetry:
                 int(round(origin.lat_deg * 1e7)), int(round(origin.lon_deg * 1e7)),
                 int(round(origin.alt_m * 1000)), int(round((now_s - self.boot_s) * 1e6)))
         raise KeyError(msgid)
+
+
+class _LiveFrame:
+    """A telemetry frame built when it goes on the air, not when it was queued: it takes the
+    newest samples then, and its status answers a window received while it waited for the slot.
+
+    Sized for what is left of the slot (:meth:`fit`): late in it, or longer than planned, it
+    leaves out its oldest samples, down to half of them; with less room than that it waits for
+    the next slot whole. Nothing is taken before it is packed for the air.
+    """
+
+    __slots__ = ("_telemetry", "_steps", "_keep", "sent")
+
+    def __init__(self, telemetry: Telemetry, steps: tuple[int, ...]) -> None:
+        self._telemetry, self._steps = telemetry, steps
+        self._keep: int | None = None  # newest samples to carry (None: all waiting)
+        self.sent = False
+
+    @property
+    def taken(self) -> bool:
+        """Whether it went on the air (a new frame may then be queued)."""
+        return self.sent
+
+    def _frame(self, samples) -> TelemetryFrame:
+        return TelemetryFrame(tuple(samples), self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS)
+
+    def _samples(self):
+        waiting = self._telemetry.waiting
+        return waiting[-self._keep:] if self._keep else waiting
+
+    def fit(self, max_bytes: int) -> None:
+        waiting = self._telemetry.waiting
+        n = len(waiting)
+        self._keep = None
+        for k in range(n, (n + 1) // 2 - 1, -1):
+            if k and len(self._frame(waiting[-k:]).to_mavlink().pack(self._telemetry.scratch)) <= max_bytes:
+                self._keep = k
+                return
+
+    def measure(self) -> int:
+        """Bytes on the air of the frame as it would go now."""
+        return len(self._frame(self._samples()).to_mavlink().pack(self._telemetry.scratch))
+
+    def pack(self, mav_obj) -> bytes:
+        samples = self._samples()
+        self._telemetry.took(len(samples))
+        self.sent = True
+        return self._frame(samples).to_mavlink().pack(mav_obj)
 
 
 __all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heading_cdeg", "heartbeat_message",

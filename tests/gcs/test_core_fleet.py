@@ -44,6 +44,8 @@ def test_a_fleet_found_at_once_is_planned_a_few_times_and_the_cycle_sends_the_la
     assert len(core.plans[0].slots) < N
     actions = core.tick(0.5)
     assert len(core.plans[0].slots) == N  # planned before the cycle that sends the plan
+    for t in (1.5, 2.5):  # the origins go first: a 1 s cycle's uplink slot holds ~65 of them
+        actions += core.tick(t)
     sent = [f for a in actions if isinstance(a, Send)
             for f in FrameParser(datagram=True).feed(a.data) if isinstance(f, Frame)]
     plans = {f.message.plan_id for f in sent if f.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN}
@@ -54,7 +56,7 @@ def test_the_gcs_frames_carry_consecutive_sequence_numbers_when_its_slot_is_full
     # Each boat counts gaps in the GCS's sequence as lost uplink frames: a frame that did not
     # fit the slot must not have taken a number. A 4 % uplink reserve (17 bytes after the beacon)
     # holds no setup frame: only the beacon goes.
-    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, uplink_reserve=0.04))
+    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, uplink_reserve=0.04, join_minislot_s=0.0))
     core.add_link("radio")
     actions = []
     for sysid in (1, 2, 3):
@@ -141,6 +143,6 @@ def test_a_vessel_that_signs_its_telemetry_gets_a_slot_that_holds_the_signatures
 
     plain, signed = plan(False), plan(True)
     assert [s.sysid for s in signed.slots] == [1, 2] and signed.plan_id == plain.plan_id
-    # per cycle a batch, a heartbeat and a progress report, 13 signature bytes each (+5 % margin)
+    # per cycle one telemetry frame (status folded in), 13 signature bytes (+5 % margin)
     for s, p in zip(signed.slots, plain.slots):
-        assert s.len_s - p.len_s == pytest.approx(3 * 13 * 1.05 / 960, abs=1.5e-3)
+        assert s.len_s - p.len_s == pytest.approx(13 * 1.05 / 960, abs=1.5e-3)
