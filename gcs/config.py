@@ -166,6 +166,16 @@ class ZenohConfig(_Table):
     gcs_users: tuple[str, ...] = ("oceano-gcs",)
 
 
+class MeshConfig(_Table):
+    """This GCS among others on one Zenoh mesh (:mod:`gcs.bus.mesh`, :mod:`gcs.mesh_role`)."""
+
+    #: Its name on the bus (``oceano/<fleet>/gcs/<name>``); None: ``gcs-<host>-<pid>``.
+    name: str | None = None
+    #: The name of the GCS this one stands by for: it listens only, and takes over that GCS's
+    #: networks when its liveliness token goes.
+    standby_for: str | None = None
+
+
 class MavlinkOutConfig(_Table):
     url: str
 
@@ -234,6 +244,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     admission: AdmissionConfig = AdmissionConfig()
     limits: CommandLimits = CommandLimits()
     missions: tuple[MissionConfig, ...] = msgspec.field(default=(), name="mission")
+    mesh: MeshConfig = MeshConfig()
     source: str = "<defaults>"
 
     @property

@@ -17,6 +17,7 @@ Each class is also the built-in it resembles, so a caller may catch either::
     ├── StandardError(RuntimeError)      a stock boat refused or failed a request
     │   └── StandardTimeout(TimeoutError)
     ├── DemoError(RuntimeError)          a demo process failed to start or died
+    ├── AdoptError(ValueError)           a path from the bus a standby cannot take as a mission
     └── BusError                         the Zenoh side
         ├── BusConfigError(ValueError)
         ├── BusOpenError(ConnectionError)
@@ -26,7 +27,9 @@ Each class is also the built-in it resembles, so a caller may catch either::
         ├── CommandTimeout(TimeoutError)
         ├── CommandPayloadError(ValueError)
         │   └── CommandRefused           over a size or depth bound, refused unparsed
-        └── CommandReplyError(ValueError)
+        ├── CommandReplyError(ValueError)
+        ├── NetworkClaimed(RuntimeError)  another GCS already owns a network this one would serve
+        └── NotOwner(ValueError)          a command for a vessel that another GCS owns
 
 A message names the field, the value and what is allowed (or the file, table and row).
 """
@@ -103,6 +106,10 @@ class DemoError(GcsError, RuntimeError):
     """A demo process failed to start or died; names it and shows its last output."""
 
 
+class AdoptError(GcsError, ValueError):
+    """A path payload from the bus that a standby GCS cannot take as a vessel's mission (``gcs.core.adopt``)."""
+
+
 class BusError(GcsError):
     """Root of the errors raised by the Zenoh side of the GCS."""
 
@@ -141,3 +148,11 @@ class CommandRefused(CommandPayloadError):
 
 class CommandReplyError(BusError, ValueError):
     """A reply to an operator command is not the expected JSON envelope."""
+
+
+class NetworkClaimed(BusError, RuntimeError):
+    """A network this GCS would serve is already owned by another GCS on the bus (``gcs.bus.mesh``)."""
+
+
+class NotOwner(BusError, ValueError):
+    """A command for a vessel of a network another GCS owns: it names that GCS."""

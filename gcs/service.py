@@ -107,8 +107,10 @@ class GcsService:
 
     def __init__(self, config: GcsConfig, bus: Any = None, clock: Callable[[], float] = time.monotonic,
                  wall: Callable[[], float] = time.time, time_scale: float = 1.0,
-                 summary_period_s: float = SUMMARY_PERIOD_S) -> None:
+                 summary_period_s: float = SUMMARY_PERIOD_S, mesh: Any = None) -> None:
         self.config = config
+        #: This GCS's role among others on the mesh (a :class:`gcs.mesh_role.MeshShell`), or None.
+        self.mesh = mesh
         self.time_scale = time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
         key = None
         if config.signing_key:
@@ -119,6 +121,8 @@ class GcsService:
         # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
         self.core = GcsCore(core_config(config), signing_key=key, vessel_keys=vessel_keys, wall=wall)
         self.bus = bus
+        if mesh is not None:
+            self.core.transmitter.fenced = mesh.role.fenced  # the transmit gate is the role's
         self.clock = clock
         self.wall = wall
         self.stats = ServiceStats()
@@ -156,6 +160,8 @@ class GcsService:
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
+        if self.mesh is not None:
+            self.mesh.open()  # a network another GCS owns: NetworkClaimed, before any link opens
         if self._store is not None:
             records = self._store.load()
             # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside file.
@@ -182,7 +188,8 @@ class GcsService:
             from .bus import asyncio_handler
 
             # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
-            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command))
+            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command),
+                                    gcs_name=self.mesh.name if self.mesh is not None else None)
 
     def _open_standard(self, name: str, url: str, network: int) -> None:
         from .standard import StandardLink, VesselIO, transfer_timeout_s
@@ -295,7 +302,7 @@ class GcsService:
                 self._publish(a)
             elif isinstance(a, Alive):
                 news.add(a.vid)
-                if self.bus is not None:
+                if self.bus is not None and not self._standing_by:
                     (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.vid)
             elif isinstance(a, Drive):
                 from .standard import StandardOp
@@ -337,14 +344,14 @@ class GcsService:
 
     def _publish(self, a: Publish) -> None:
         self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1
-        if a.what == "state" and a.vid not in self._assigned:
+        if a.what == "state" and a.vid not in self._assigned and not self._standing_by:
             self._assign_configured(a.vid)  # once the vessel's position is known: plan from there
         if a.what == "state":
             a.payload["wall_s"] = round(self.wall(), 6)  # when it was published (Unix s, to 1 µs)
         if a.what in ("state", "path") and self._states_out is not None:
             self._states_out.write(json.dumps(a.payload, separators=(",", ":")) + "\n")
-        if self.bus is None:
-            return
+        if self.bus is None or self._standing_by:
+            return  # a standby says nothing of vessels on the bus: the primary does
         try:
             self.bus.put(a.vid, a.what, a.payload)
         except Exception as exc:  # a bus failure never stops fusion
@@ -370,6 +377,12 @@ class GcsService:
     def command(self, request: dict) -> dict:
         """Run an operator command on the loop's thread; returns the result (raises CommandError)."""
         self.stats.commands += 1
+        if self.mesh is not None:
+            try:
+                self.mesh.role.check_command(request)  # NotOwner: another GCS serves that vessel
+            except Exception:
+                self.stats.command_errors += 1
+                raise
         try:
             result, actions = self.core.command(request, self.clock())
         except CommandError:
@@ -383,6 +396,10 @@ class GcsService:
         self._execute(actions)
         if result.get("stats") is not None and isinstance(result.get("vessels"), list):
             result["service"] = self.service_status()  # a status: the service's counters too
+            if self.mesh is not None:
+                result["mesh"] = self.mesh.role.describe()
+                for v in result["vessels"]:
+                    v["gcs"] = self.mesh.role.owner_of(v.get("network", 0))
         return result
 
     def service_status(self) -> dict:
@@ -453,6 +470,8 @@ class GcsService:
 
     # --------------------------------------------------------------------- loop
     def _mavlink_out(self, now_s: float) -> None:
+        if self._standing_by:
+            return  # the primary's MAVLink out speaks for the fleet until a takeover
         if self._mav_out_link is None or now_s - self._last_mav_out < MAVLINK_OUT_PERIOD_S:
             return
         self._last_mav_out = now_s
@@ -496,7 +515,8 @@ class GcsService:
                 for where, step in (("tick", lambda: self._execute(self.core.tick(now))),
                                     ("mavlink_out", lambda: self._mavlink_out(now)),
                                     ("persist", lambda: self._persist(now)),
-                                    ("words", lambda: self._say(now))):
+                                    ("words", lambda: self._say(now)),
+                                    ("mesh", lambda: self._mesh_step(now))):
                     try:
                         step()
                     except Exception as exc:
@@ -508,6 +528,41 @@ class GcsService:
         finally:
             self.close()
         return self.stats
+
+    @property
+    def _standing_by(self) -> bool:
+        return self.mesh is not None and self.mesh.role.standby
+
+    def _mesh_step(self, now_s: float) -> None:
+        """The others' news on the mesh: a takeover, a fence, a conflict; a standby's adopted paths."""
+        if self.mesh is None:
+            return
+        from .core.adopt import adopt_path, take_over
+        from .errors import AdoptError
+        from .mesh_role import ClaimConflict, Fenced, TookOver
+
+        for payload in self.mesh.adopted_paths():
+            try:
+                self._execute(adopt_path(self.core, payload))
+            except AdoptError as exc:
+                self._fault("mesh.adopt", exc)
+        for ev in self.mesh.poll():
+            if isinstance(ev, TookOver):
+                words.warning("took over from GCS %r (its token went): term %d, network(s) %s",
+                              ev.primary, ev.term, ", ".join(map(str, ev.networks)))
+                self._execute(take_over(self.core, now_s))
+                if self.bus is not None:  # now this GCS speaks for the fleet: tokens and latest values
+                    for vid in self.core.vessels:
+                        if not self.core.is_lost(vid):
+                            self.bus.declare_alive(vid)
+                    for p in self.core.latest():
+                        self._publish(p)
+            elif isinstance(ev, Fenced):
+                log.error("GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting there",
+                          ev.claim.name, ev.claim.network, ev.claim.term, self.mesh.role.term)
+            elif isinstance(ev, ClaimConflict):
+                log.error("GCS %r also claims network %d (term %d); this GCS (term %d) keeps it",
+                          ev.claim.name, ev.claim.network, ev.claim.term, self.mesh.role.term)
 
     def _persist(self, now_s: float, force: bool = False) -> None:
         """Write what changed (missions, progress) at once, estimates about once a second."""
@@ -529,6 +584,8 @@ class GcsService:
                     log.error("%s; retrying every second", exc)
 
     def close(self) -> None:
+        if self.mesh is not None:
+            self.mesh.close()
         for task in self._standard_tasks:
             task.cancel()
         self._standard_tasks.clear()

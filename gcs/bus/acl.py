@@ -15,7 +15,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from .errors import BusConfigError
-from .keys import command_keys, data_keys, fleet_prefix
+from .keys import command_keys, data_keys, fleet_prefix, gcs_key
 
 #: The messages zenoh's access control knows (zenoh 1.x ``access_control/rules/messages``).
 ACL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
@@ -64,7 +64,9 @@ def access_control(fleet: str, users: Iterable[str], operators: tuple[str, ...],
     - operators (``operators``): what a reader may, and queries on ``command``;
     - readers (every other account of ``users``, e.g. a console's): subscribe and
       liveliness-subscribe on the fleet, query and liveliness-query its ``vessel/**`` and
-      ``survey/**`` keys; nothing else.
+      ``survey/**`` keys, see the GCS processes' ``gcs/*/alive`` and ``gcs/*/owns/**`` tokens
+      (who owns which network); nothing else. Operators' commands may also go to each GCS's
+      own ``gcs/<name>/command``.
 
     The permission is *deny* by default and rules only allow, so what is not listed here (a
     reader's put, queryable, reply or token; a query on another fleet or on the admin space)
@@ -78,7 +80,9 @@ def access_control(fleet: str, users: Iterable[str], operators: tuple[str, ...],
     """
     everything = [f"{fleet_prefix(fleet)}/**"]
     data = list(data_keys(fleet))
-    commands = list(command_keys(fleet))
+    # each GCS's own command key (several GCS on one mesh), and every GCS's tokens for readers
+    commands = list(command_keys(fleet)) + [gcs_key(fleet, "*", "command"), gcs_key(fleet, "*", "command/**")]
+    presence = [gcs_key(fleet, "*", "alive"), gcs_key(fleet, "*", "owns/**")]
     readers = [u for u in users if u not in operators and u not in gcs_accounts]
     rules = [
         {"id": "gcs", "permission": "allow", "flows": ["ingress", "egress"],
@@ -89,7 +93,7 @@ def access_control(fleet: str, users: Iterable[str], operators: tuple[str, ...],
         {"id": "get", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
          "key_exprs": data},
         {"id": "receive", "permission": "allow", "flows": ["egress"],
-         "messages": ["put", "reply", "liveliness_token", "declare_queryable"], "key_exprs": data},
+         "messages": ["put", "reply", "liveliness_token", "declare_queryable"], "key_exprs": data + presence},
         {"id": "command", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
          "key_exprs": commands},
         {"id": "command-reply", "permission": "allow", "flows": ["egress"],

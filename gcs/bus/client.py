@@ -1,7 +1,9 @@
 """The client side of the bus: operator commands, and the GCS's bridge from zenoh threads to asyncio.
 
-:func:`send_command` sends one operator command as a query on ``oceano/<fleet>/command`` and
-returns the GCS's reply envelope. :func:`asyncio_handler` is the GCS's side of the same
+:func:`send_command` sends one operator command and returns the reply envelope: to the GCS that
+owns the command's vessel (``oceano/<fleet>/gcs/<name>/command``), to every GCS for a fleet-wide
+verb (their replies merged, :func:`gcs.bus.mesh.merge_replies`), or on ``oceano/<fleet>/command``
+when no GCS claims networks on the bus. :func:`asyncio_handler` is the GCS's side of the same
 exchange: zenoh runs the command queryable's callback on its own threads, and the wrapper
 runs the GCS's handler on the GCS's asyncio loop and waits for its result.
 :class:`FleetWatch` is a console's zenoh side: its subscriptions, queries and their
@@ -24,7 +26,10 @@ import zenoh
 
 from .config import BusConfig
 from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
-from .keys import ALIVE, EVERY_FLEET_ALIVE, KINDS, check_fleet, command_key, every_vessel, vessels_key
+from gcs.vessel_id import STRIDE
+
+from . import mesh
+from .keys import ALIVE, EVERY_FLEET_ALIVE, KINDS, check_fleet, command_key, every_vessel, gcs_key, vessels_key
 from .payloads import decode_reply, encode_json
 from .session import CommandHandler, FleetBus
 
@@ -110,13 +115,59 @@ def send_command(
         raise BusConfigError(f"timeout_s={timeout_s!r}: must be > 0")
     if not isinstance(payload, Mapping) or not isinstance(payload.get("verb"), str):
         raise CommandPayloadError(f"command payload {payload!r}: needs a string 'verb'")
-    key = command_key(fleet)
     data = encode_json(dict(payload))
     if isinstance(target, BusConfig):
         with FleetBus(target) as bus:
-            return _ask(bus.session, key, data, payload, timeout_s)
+            return _route(bus.session, fleet, data, payload, timeout_s)
     session = target.session if isinstance(target, FleetBus) else target
-    return _ask(session, key, data, payload, timeout_s)
+    return _route(session, fleet, data, payload, timeout_s)
+
+
+def _route(session: zenoh.Session, fleet: str, data: bytes, payload: Mapping, timeout_s: float) -> dict:
+    """Send to the owner of the command's vessel, or to every GCS for a fleet-wide verb.
+
+    Owners are the GCS processes' claims on the bus (:mod:`gcs.bus.mesh`); without claims (one
+    GCS that names no networks, an older GCS) the fleet's ``command`` key is asked as before.
+    """
+    owned = mesh.owners(session, fleet, min(timeout_s, 2.0))
+    vid = _vessel_of(payload)
+    if vid is not None:
+        owner = owned.get(vid // STRIDE)
+        key = command_key(fleet) if owner is None else gcs_key(fleet, owner.name, "command")
+        return _ask(session, key, data, payload, timeout_s)
+    names = {c.name for c in owned.values()} | mesh.alive_names(session, fleet, min(timeout_s, 2.0))
+    if len(names) <= 1:
+        key = command_key(fleet) if not names else gcs_key(fleet, names.pop(), "command")
+        return _ask(session, key, data, payload, timeout_s)
+    replies = _ask_all(session, fleet, sorted(names), data, timeout_s)
+    if not replies:
+        raise CommandTimeout(f"command {payload.get('verb')!r}: no reply from any of the GCS processes "
+                             f"{sorted(names)} after {timeout_s} s")
+    return mesh.merge_replies(str(payload.get("verb")), replies, owned)
+
+
+def _vessel_of(payload: Mapping) -> int | None:
+    """The vessel a command is for (``sysid`` alone: network 0), None for a fleet-wide one."""
+    for field_name in ("vessel", "sysid"):
+        value = payload.get(field_name)
+        if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
+            return value
+    return None
+
+
+def _ask_all(session: zenoh.Session, fleet: str, names: list[str], data: bytes, timeout_s: float) -> dict[str, dict]:
+    """The envelopes of every GCS's reply to one query on ``oceano/<fleet>/gcs/*/command``."""
+    out: dict[str, dict] = {}
+    key = gcs_key(fleet, "*", "command")
+    replies = session.get(key, payload=data, encoding=zenoh.Encoding.APPLICATION_JSON, timeout=timeout_s,
+                          target=zenoh.QueryTarget.ALL, consolidation=zenoh.ConsolidationMode.NONE)
+    for reply in replies:
+        if reply.ok is None:
+            continue
+        parts = str(reply.ok.key_expr).split("/")
+        name = parts[3] if len(parts) > 3 else "?"
+        out[name] = decode_reply(reply.ok.payload.to_bytes(), key)
+    return out
 
 
 def _ask(session: zenoh.Session, key: str, data: bytes, payload: Mapping, timeout_s: float) -> dict:

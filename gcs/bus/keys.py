@@ -106,3 +106,52 @@ def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
     if not parts[3].isdigit():
         return None
     return parts[1], int(parts[3]), parts[4]
+
+
+# --------------------------------------------------------------------------- several GCS
+# ``oceano/<fleet>/gcs/<name>/...``: what each GCS process says of itself on a shared mesh
+# (gcs.bus.mesh): ``alive`` (a liveliness token while it runs), ``owns/<network>/<term>`` (a
+# liveliness token per network it serves, with the term of its claim) and ``command`` (its own
+# command queryable). A GCS name obeys the rule of a fleet name (one key chunk).
+
+
+def check_gcs_name(name: str) -> str:
+    """Return ``name`` if it can name a GCS (the rule of :func:`is_fleet_name`), else raise :class:`BusKeyError`."""
+    if not is_fleet_name(name):
+        raise BusKeyError(f"GCS name={name!r}: must be {FLEET_NAME_RULE}")
+    return name
+
+
+def gcs_key(fleet: str, name: str, what: str) -> str:
+    """``oceano/<fleet>/gcs/<name>/<what>``; ``name`` may be ``*`` (every GCS)."""
+    if name != "*":
+        check_gcs_name(name)
+    return f"{fleet_prefix(fleet)}/gcs/{name}/{what}"
+
+
+def claim_key(fleet: str, name: str, network: int, term: int) -> str:
+    """``oceano/<fleet>/gcs/<name>/owns/<network>/<term>``: a GCS's claim of one network."""
+    return gcs_key(fleet, name, f"owns/{int(network)}/{int(term)}")
+
+
+def every_claim(fleet: str) -> str:
+    """``oceano/<fleet>/gcs/*/owns/*/*``: every GCS's claims."""
+    return gcs_key(fleet, "*", "owns/*/*")
+
+
+def parse_claim_key(key: str) -> tuple[str, int, int] | None:
+    """``(gcs name, network, term)`` of a claim key; None for any other key."""
+    parts = str(key).split("/")
+    if len(parts) != 7 or parts[0] != KEY_ROOT or parts[2] != "gcs" or parts[4] != "owns":
+        return None
+    if not (parts[5].isdigit() and parts[6].isdigit()):
+        return None
+    return parts[3], int(parts[5]), int(parts[6])
+
+
+def parse_gcs_alive_key(key: str) -> str | None:
+    """The GCS name of an ``oceano/<fleet>/gcs/<name>/alive`` key; None for any other key."""
+    parts = str(key).split("/")
+    if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "gcs" or parts[4] != ALIVE:
+        return None
+    return parts[3]

@@ -25,7 +25,7 @@ import zenoh
 
 from .config import BusConfig, zenoh_reason
 from .errors import BusClosedError, BusError, BusKeyError, BusOpenError, BusPayloadError, CommandRefused
-from .keys import ALIVE, KINDS, command_key, command_keys, command_suffix, every_vessel, fleet_prefix, vessel_key
+from .keys import ALIVE, KINDS, command_key, every_vessel, fleet_prefix, gcs_key, vessel_key
 from .payloads import (
     check_command_size,
     decode_command,
@@ -94,7 +94,7 @@ class FleetBus:
         self._slots: dict[tuple[str, int], _Slot] = {}
         self._tokens: dict[int, zenoh.LivelinessToken] = {}
         self._queryables: list[zenoh.Queryable] = []
-        self._command_queryable: zenoh.Queryable | None = None
+        self._command_queryables: list[zenoh.Queryable] = []
         self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
 
     # -- lifecycle ----------------------------------------------------------------
@@ -168,10 +168,9 @@ class FleetBus:
             slots = list(self._slots.values())
             self._slots.clear()
         entities = tokens + [s.publisher for s in slots] + self._queryables
-        if self._command_queryable is not None:
-            entities.append(self._command_queryable)
+        entities += self._command_queryables
         self._queryables = []
-        self._command_queryable = None
+        self._command_queryables = []
         for entity in entities:
             try:
                 entity.undeclare()
@@ -335,8 +334,12 @@ class FleetBus:
 
     # -- operator commands -----------------------------------------------------------
 
-    def serve_commands(self, handler: CommandHandler) -> None:
+    def serve_commands(self, handler: CommandHandler, gcs_name: str | None = None) -> None:
         """Answer operator commands on ``oceano/<fleet>/command`` (and ``command/<verb>``).
+
+        With ``gcs_name`` also on this GCS's own ``oceano/<fleet>/gcs/<name>/command`` (and
+        ``.../command/<verb>``): where a client that routes by owner (:func:`send_command`, with
+        several GCS processes on the mesh) sends it commands.
 
         ``handler(payload) -> dict`` gets the decoded JSON object of each query, e.g.
         ``{"verb": "hold", "vessel": 2}``, and returns the result dict. It runs on a zenoh
@@ -349,23 +352,24 @@ class FleetBus:
         if not callable(handler):
             raise BusError(f"serve_commands: handler={handler!r} is not callable")
         session = self._require_open()
-        if self._command_queryable is not None:
+        if self._command_queryables:
             raise BusError(f"serve_commands: already serving commands for fleet {self.fleet!r}")
-        self._command_queryable = session.declare_queryable(
-            command_keys(self.fleet)[1], lambda query: self._on_command(handler, query)
-        )
+        bases = [command_key(self.fleet)] + ([gcs_key(self.fleet, gcs_name, "command")] if gcs_name else [])
+        for base in bases:
+            self._command_queryables.append(session.declare_queryable(
+                f"{base}/**", lambda query, base=base: self._on_command(handler, query, base)))
 
-    def _on_command(self, handler: CommandHandler, query: zenoh.Query) -> None:
+    def _on_command(self, handler: CommandHandler, query: zenoh.Query, base: str) -> None:
         try:
             asked = str(query.key_expr)
             concrete = not any(c in asked for c in "*$")
             raw = query.payload
             if raw is None and not concrete:
                 return
-            reply_key = asked if concrete else command_key(self.fleet)
+            reply_key = asked if concrete else base
             refused = False
             try:
-                envelope = {"ok": True, "result": self._run_command(handler, asked, raw)}
+                envelope = {"ok": True, "result": self._run_command(handler, asked, raw, base)}
                 failed = False
             except Exception as exc:
                 envelope, failed, refused = error_envelope(exc), True, isinstance(exc, CommandRefused)
@@ -385,10 +389,11 @@ class FleetBus:
         finally:
             query.drop()
 
-    def _run_command(self, handler: CommandHandler, key: str, raw: zenoh.ZBytes | None) -> dict:
+    def _run_command(self, handler: CommandHandler, key: str, raw: zenoh.ZBytes | None, base: str) -> dict:
         size = 0 if raw is None else len(raw)
         check_command_size(size)  # before the bytes are copied out of zenoh
-        payload = decode_command(raw.to_bytes() if size else b"", key, command_suffix(self.fleet, key))
+        suffix = key[len(base) + 1:] if key.startswith(base + "/") else ""
+        payload = decode_command(raw.to_bytes() if size else b"", key, suffix)
         result = handler(payload)
         if result is None:
             result = {}

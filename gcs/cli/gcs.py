@@ -18,6 +18,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a link of stock MAVLink boats, driven through MAVSDK (e.g. udpin:0.0.0.0:14560); "
                              "added to the others, repeatable")
     parser.add_argument("--fleet", help="fleet name (Zenoh key prefix oceano/<fleet>)")
+    parser.add_argument("--name", metavar="NAME",
+                        help="this GCS's name on the Zenoh mesh (oceano/<fleet>/gcs/<NAME>; default gcs-<host>-<pid>): "
+                             "it claims the networks of its links, and a network another GCS owns is refused")
+    parser.add_argument("--standby-for", metavar="NAME",
+                        help="stand by for GCS NAME: listen on the links only, follow its missions, and take its "
+                             "networks over (transmitting) when its liveliness token goes")
     parser.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT",
                         help="embedded router endpoint (default tcp/127.0.0.1:7447)")
     parser.add_argument("--zenoh-connect", action="append", metavar="ENDPOINT",
@@ -88,6 +94,23 @@ def build_config(args: argparse.Namespace):
         cfg = replace(cfg, links=cfg.links + links("--standard-link", args.standard_link, "standard"))
     if args.fleet:
         cfg = replace(cfg, fleet=args.fleet)
+    mesh = cfg.mesh
+    if args.name:
+        mesh = replace(mesh, name=args.name)
+    if args.standby_for:
+        mesh = replace(mesh, standby_for=args.standby_for)
+    from gcs.bus.errors import BusKeyError
+    from gcs.bus.keys import check_gcs_name
+
+    for flag, value in (("--name", mesh.name), ("--standby-for", mesh.standby_for)):
+        try:
+            if value is not None:
+                check_gcs_name(value)
+        except BusKeyError as exc:
+            raise ConfigError(f"{flag}: {exc}") from None
+    if mesh.standby_for is not None and mesh.standby_for == mesh.name:
+        raise ConfigError(f"--standby-for {mesh.standby_for!r}: a GCS cannot stand by for itself")
+    cfg = replace(cfg, mesh=mesh)
     z = cfg.zenoh
     if args.no_zenoh:
         z = replace(z, enabled=False)
@@ -148,6 +171,18 @@ def build_config(args: argparse.Namespace):
         except VesselIdError as exc:
             raise ConfigError(f"--mission {spec!r}: {exc}") from None
     return replace(cfg, missions=tuple(missions))
+
+
+def _mesh(cfg, bus):
+    """This GCS's role on the mesh (its name, its networks, whom it stands by for); None without Zenoh."""
+    if bus is None:
+        return None
+    from gcs.bus.mesh import default_name
+    from gcs.mesh_role import MeshRole, MeshShell
+
+    role = MeshRole(cfg.mesh.name or default_name(), frozenset(lc.network for lc in cfg.links),
+                    standby_for=cfg.mesh.standby_for)
+    return MeshShell(bus, role)
 
 
 class _Words(logging.Formatter):
@@ -229,7 +264,7 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
         with bus_cm as bus:
             t0 = time.monotonic()
             service = GcsService(cfg, bus=bus, clock=lambda: t0 + (time.monotonic() - t0) * time_scale,
-                                 time_scale=time_scale)
+                                 time_scale=time_scale, mesh=_mesh(cfg, bus))
             await service.run(stop)
     except GcsError as exc:
         print(f"oceano gcs: {exc}", file=sys.stderr)

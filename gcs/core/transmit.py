@@ -33,6 +33,9 @@ class Transmitter:
         self.keys = keys
         self.timing = timing
         self.stats = stats  # the core's counters: beacons, uplink bytes and frames, failures
+        #: The transmit gate: networks this GCS must not transmit on (a standby's, or fenced by a
+        #: newer claim, see :mod:`gcs.mesh_role`): their cycles send nothing and change nothing.
+        self.fenced: set[int] = set()
 
     # ---------------------------------------------------------------- setup
     @staticmethod
@@ -54,6 +57,9 @@ class Transmitter:
     # ---------------------------------------------------------------- cycle
     def cycle(self, now_s: float, ch: Channel, vessels: list[Vessel]) -> list[Action]:
         """The beacon and the uplink of one cycle of ``ch``; ``vessels``: its oceano vessels heard."""
+        if ch.network in self.fenced:
+            self.stats["cycles_fenced"] = self.stats.get("cycles_fenced", 0) + 1
+            return []
         plan = ch.plan
         records = self.registry.vessels
         actions: list[Action] = []

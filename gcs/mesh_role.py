@@ -1,0 +1,238 @@
+"""This GCS's role among several on one Zenoh mesh: owner of its networks, or standby for another.
+
+:class:`MeshRole` is the sans-IO decision: it takes what the bus says of the other GCS processes
+(:class:`gcs.bus.mesh.GcsSeen`, :class:`~gcs.bus.mesh.ClaimSeen`) and returns what this GCS must
+do (:class:`TookOver`, :class:`Fenced`, :class:`ClaimConflict`). Its :attr:`MeshRole.fenced` set
+is the transmit gate the core's transmitter reads: a network in it gets no beacon and no uplink.
+
+Fencing, so that only one GCS ever transmits on a network: a standby starts with every network
+fenced and opens them only when it takes over, with a term above the one it replaces; a GCS that
+sees a claim of one of its networks that beats its own (a higher term, as after a takeover it
+missed behind a cut link) fences that network at once and stays fenced, saying so, until it is
+restarted (a restarted GCS finds the networks owned and refuses them, :class:`NetworkClaimed`).
+
+:class:`MeshShell` is the thin IO around it: the :class:`~gcs.bus.mesh.Presence` tokens, the
+standby's subscription to the primary's paths, and the events drained on the service's loop.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+from dataclasses import dataclass, field
+
+from .bus.mesh import Claim, ClaimSeen, GcsSeen, MeshEvent, Presence
+from .errors import NotOwner
+from .vessel_id import STRIDE
+
+
+@dataclass(frozen=True)
+class TookOver:
+    """The standby took over ``networks`` from ``primary`` in ``term``."""
+
+    primary: str
+    term: int
+    networks: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Fenced:
+    """``claim`` beats this GCS's own claim of its network: this GCS stops transmitting there."""
+
+    claim: Claim
+
+
+@dataclass(frozen=True)
+class ClaimConflict:
+    """Another GCS claims a network this one owns, with a claim this one beats (counted, said)."""
+
+    claim: Claim
+
+
+RoleEvent = TookOver | Fenced | ClaimConflict
+
+
+@dataclass
+class MeshRole:
+    """The role of GCS ``name`` serving ``networks``; a standby when ``standby_for`` names a GCS."""
+
+    name: str
+    networks: frozenset[int]
+    standby_for: str | None = None
+    term: int = 1
+    fenced: set[int] = field(default_factory=set)
+    others: dict[tuple[str, int], Claim] = field(default_factory=dict)
+    primary_seen: bool = False
+    stats: dict[str, int] = field(default_factory=lambda: {
+        "takeovers": 0, "claim_conflicts": 0, "networks_fenced": 0, "commands_not_owned": 0})
+
+    def __post_init__(self) -> None:
+        if self.standby:
+            self.fenced.update(self.networks)
+
+    @property
+    def standby(self) -> bool:
+        return self.standby_for is not None
+
+    @property
+    def role(self) -> str:
+        return "standby" if self.standby else "fenced" if self.fenced else "primary"
+
+    def first_term(self, taken: dict[int, Claim]) -> int:
+        """The term to claim in at start: above any claim seen of these networks."""
+        self.term = max([c.term for n, c in taken.items() if n in self.networks], default=0) + 1
+        return self.term
+
+    def on_event(self, ev: MeshEvent) -> list[RoleEvent]:
+        if isinstance(ev, GcsSeen):
+            if ev.name != self.standby_for:
+                return []
+            if ev.alive:
+                self.primary_seen = True
+                return []
+            return [self._take_over()] if self.primary_seen else []
+        c = ev.claim
+        if not ev.present:
+            self.others.pop((c.name, c.network), None)
+            return []
+        self.others[(c.name, c.network)] = c
+        if self.standby or c.network not in self.networks or c.network in self.fenced:
+            return []
+        if c.beats(Claim(c.network, self.term, self.name)):
+            self.fenced.add(c.network)
+            self.stats["networks_fenced"] += 1
+            return [Fenced(c)]
+        self.stats["claim_conflicts"] += 1
+        return [ClaimConflict(c)]
+
+    def _take_over(self) -> TookOver:
+        primary = self.standby_for
+        assert primary is not None
+        self.term = max([c.term for c in self.others.values() if c.network in self.networks]
+                        + [self.term], default=0) + 1
+        self.standby_for = None
+        self.fenced.clear()
+        self.stats["takeovers"] += 1
+        return TookOver(primary, self.term, tuple(sorted(self.networks)))
+
+    def owner_of(self, network: int) -> str | None:
+        """Who serves ``network`` now, as this GCS knows: itself, another GCS, or nobody."""
+        if network in self.networks and network not in self.fenced:
+            return self.name
+        best = None
+        for c in self.others.values():
+            if c.network == network and (best is None or c.beats(best)):
+                best = c
+        return None if best is None else best.name
+
+    def check_command(self, request: object) -> None:
+        """Raise :class:`NotOwner` for a command about a vessel this GCS does not serve now."""
+        if not isinstance(request, dict):
+            return
+        vid = request.get("vessel", request.get("sysid"))
+        if not isinstance(vid, int) or isinstance(vid, bool) or vid < 0:
+            return  # fleet-wide, or refused by the verb table
+        network = vid // STRIDE
+        owner = self.owner_of(network)
+        if owner == self.name:
+            return
+        if owner is None and network not in self.networks:
+            return  # nobody owns it: the core says whether it knows the vessel
+        self.stats["commands_not_owned"] += 1
+        where = f"GCS {owner!r} owns it" if owner else "no GCS serves it now"
+        raise NotOwner(f"vessel {vid} (network {network}): {where}; GCS {self.name!r} is "
+                       f"{self.role} for it" + (f" (send to oceano/<fleet>/gcs/{owner}/command)" if owner else ""))
+
+    def describe(self) -> dict:
+        """The ``mesh`` part of a status reply."""
+        return {"name": self.name, "role": self.role, "term": self.term, "networks": sorted(self.networks),
+                "fenced": sorted(self.fenced), "standby_for": self.standby_for, **self.stats}
+
+
+class MeshShell:
+    """The bus side of a :class:`MeshRole`: tokens, the others' events, a standby's path feed."""
+
+    def __init__(self, bus, role: MeshRole, timeout_s: float = 2.0) -> None:
+        self.bus = bus
+        self.role = role
+        self.timeout_s = timeout_s
+        self.presence = Presence(bus.session, bus.fleet, role.name)
+        self.paths: queue.Queue[bytes] = queue.Queue(maxsize=10_000)
+        self.paths_dropped = 0
+        self._path_sub = None
+
+    @property
+    def name(self) -> str:
+        return self.role.name
+
+    def open(self) -> list[RoleEvent]:
+        """Join: refuse networks another GCS owns (:class:`NetworkClaimed`), claim them, or stand by."""
+        role = self.role
+        if role.standby:
+            from .bus.keys import every_vessel
+
+            self._path_sub = self.bus.session.declare_subscriber(
+                every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes()))
+            for reply in self.bus.session.get(every_vessel(self.bus.fleet, "path"), timeout=self.timeout_s):
+                if reply.ok is not None:
+                    self._on_path(reply.ok.payload.to_bytes())
+        else:
+            role.first_term(self.presence.check_free(role.networks, self.timeout_s))
+            self.presence.claim(role.networks, role.term)
+        self.presence.start()
+        return []
+
+    def _on_path(self, data: bytes) -> None:
+        try:
+            self.paths.put_nowait(data)
+        except queue.Full:
+            self.paths_dropped += 1
+
+    def poll(self) -> list[RoleEvent]:
+        """What the role decided on the events since the last poll (claims made for a takeover)."""
+        out: list[RoleEvent] = []
+        while True:
+            try:
+                ev = self.presence.events.get_nowait()
+            except queue.Empty:
+                return out
+            for decided in self.role.on_event(ev):
+                if isinstance(decided, TookOver):
+                    self.presence.claim(decided.networks, decided.term)
+                    if self._path_sub is not None:
+                        self._path_sub.undeclare()
+                        self._path_sub = None
+                elif isinstance(decided, Fenced):
+                    self.presence.release([decided.claim.network])
+                out.append(decided)
+
+    def adopted_paths(self) -> list[dict]:
+        """The path payloads of the primary read since the last call (only while standing by)."""
+        out = []
+        while True:
+            try:
+                data = self.paths.get_nowait()
+            except queue.Empty:
+                return out
+            if not self.role.standby:
+                continue
+            try:
+                payload = json.loads(data)
+            except ValueError:
+                self.paths_dropped += 1
+                continue
+            if isinstance(payload, dict) and isinstance(payload.get("network"), int) \
+                    and payload["network"] in self.role.networks:
+                out.append(payload)
+
+    def close(self) -> None:
+        if self._path_sub is not None:
+            try:
+                self._path_sub.undeclare()
+            except Exception:  # the session is closing
+                pass
+            self._path_sub = None
+        self.presence.close()
+
+
+__all__ = ["ClaimConflict", "Fenced", "MeshRole", "MeshShell", "RoleEvent", "TookOver"]

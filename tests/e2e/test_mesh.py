@@ -1,0 +1,130 @@
+"""Several GCS processes on one Zenoh mesh, real processes on loopback.
+
+Two GCS processes serve two networks (two SITL boats each): commands for a vessel reach its
+owner's boat, the fleet-wide ``status`` lists every vessel once with its GCS, and a third GCS
+that claims a network already owned is refused.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from gcs.bus import BusConfig, FleetBus, send_command
+from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import PY
+
+pytestmark = pytest.mark.e2e
+
+FLEET = "mesh"
+
+
+def _start(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(PY + args, stdout=open(log, "w"), stderr=subprocess.STDOUT)
+
+
+def _stop(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def _up(log: Path, procs: list[subprocess.Popen]) -> None:
+    """Until the GCS writing ``log`` says it is up (its router listens, its links are open)."""
+    _until(lambda: log.exists() and "GCS up" in log.read_text(), 30, procs, f"{log.name}: GCS up")
+
+
+def _until(pred, timeout_s: float, procs: list[subprocess.Popen], what: str):
+    end = time.monotonic() + timeout_s
+    last = None
+    while time.monotonic() < end:
+        for p in procs:
+            assert p.poll() is None, f"{p.args[3:6]} exited with {p.returncode}"
+        last = pred()
+        if last:
+            return last
+        time.sleep(0.3)
+    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+
+
+def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_network(tmp_path: Path) -> None:
+    zport = free_tcp_port()
+    router = f"tcp/127.0.0.1:{zport}"
+    pa, pb, pc = free_udp_port(), free_udp_port(), free_udp_port()
+    procs = [
+        _start(["gcs", "--name", "alpha", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pa}",
+                "--zenoh-listen", router], tmp_path / "alpha.log"),
+    ]
+    try:
+        _up(tmp_path / "alpha.log", procs)  # alpha's router is up before bravo joins it
+        procs.append(_start(["gcs", "--name", "bravo", "--fleet", FLEET, "--link",
+                             f"udpin:127.0.0.1:{pb}?network=1", "--zenoh-connect", router], tmp_path / "bravo.log"))
+        procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{pa}"], tmp_path / "sim_a.log"))
+        procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{pb}"], tmp_path / "sim_b.log"))
+        with FleetBus(BusConfig(fleet=FLEET, mode="client", connect=(router,), listen=())) as client:
+            def status() -> dict | None:
+                reply = send_command(client, None, {"verb": "status"}, 5.0)
+                return reply if reply["ok"] else None
+
+            def four() -> dict | None:
+                s = status()
+                vessels = s["result"]["vessels"] if s else []
+                plans = s["result"]["plans"] if s else {}
+                if [v["vessel"] for v in vessels] == [1, 2, 1001, 1002] and set(plans) == {"0", "1"}:
+                    return s
+                return None
+
+            merged = _until(four, 60, procs, "all four vessels in the merged status")["result"]
+            # each vessel once, with its owner; both GCS answered
+            assert [v["gcs"] for v in merged["vessels"]] == ["alpha", "alpha", "bravo", "bravo"]
+            assert sorted(merged["gcs"]) == ["alpha", "bravo"]
+            assert merged["gcs"]["alpha"]["mesh"]["networks"] == [0]
+            assert merged["gcs"]["bravo"]["mesh"]["networks"] == [1]
+
+            # a command for a vessel of each network reaches that network's boat, and only it
+            for vid in (1001, 2):
+                reply = send_command(client, None, {"verb": "start", "vessel": vid}, 5.0)
+                assert reply["ok"], reply
+                assert reply["result"]["vessel"] == vid
+
+            def armed() -> dict | None:
+                s = status()
+                flags = {v["vessel"]: v["armed"] for v in s["result"]["vessels"]} if s else {}
+                return flags if flags.get(1001) and flags.get(2) else None
+
+            flags = _until(armed, 60, procs, "vessels 1001 and 2 armed")
+            assert flags == {1: False, 2: True, 1001: True, 1002: False}
+
+            # the owner refuses a command for a vessel it does not own, naming the owner
+            wrong = send_command(client, None, {"verb": "hold", "vessel": 1002}, 5.0)
+            assert wrong["ok"]  # routed to bravo
+            from gcs.bus.keys import gcs_key
+            from gcs.bus.payloads import decode_reply, encode_json
+
+            key = gcs_key(FLEET, "alpha", "command")
+            (r,) = list(client.session.get(key, payload=encode_json({"verb": "hold", "vessel": 1002}), timeout=5.0))
+            refused = decode_reply(r.ok.payload.to_bytes(), key)
+            assert refused["ok"] is False and refused["error"]["type"] == "NotOwner"
+            assert "'bravo'" in refused["error"]["message"]
+
+            # a third GCS claiming network 0 (alpha's) is refused before it opens a link
+            charlie = subprocess.run(PY + ["gcs", "--name", "charlie", "--fleet", FLEET, "--link",
+                                           f"udpin:127.0.0.1:{pc}", "--zenoh-connect", router, "--duration", "20"],
+                                     capture_output=True, text=True, timeout=60)
+            assert charlie.returncode == 2, charlie.stderr
+            assert "network 0: already owned by GCS 'alpha'" in charlie.stderr
+            after = status()["result"]
+            assert sorted(after["gcs"]) == ["alpha", "bravo"]
+            assert [v["vessel"] for v in after["vessels"]] == [1, 2, 1001, 1002]
+            assert after["gcs"]["alpha"]["mesh"]["commands_not_owned"] == 1
+    finally:
+        _stop(procs)
