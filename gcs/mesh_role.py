@@ -63,6 +63,8 @@ class MeshRole:
     fenced: set[int] = field(default_factory=set)
     others: dict[tuple[str, int], Claim] = field(default_factory=dict)
     primary_seen: bool = False
+    #: Unix time (s) of the takeover, set by the service (None: none yet).
+    took_over_wall_s: float | None = None
     stats: dict[str, int] = field(default_factory=lambda: {
         "takeovers": 0, "claim_conflicts": 0, "networks_fenced": 0, "commands_not_owned": 0})
 
@@ -146,7 +148,8 @@ class MeshRole:
     def describe(self) -> dict:
         """The ``mesh`` part of a status reply."""
         return {"name": self.name, "role": self.role, "term": self.term, "networks": sorted(self.networks),
-                "fenced": sorted(self.fenced), "standby_for": self.standby_for, **self.stats}
+                "fenced": sorted(self.fenced), "standby_for": self.standby_for,
+                "took_over_wall_s": self.took_over_wall_s, **self.stats}
 
 
 class MeshShell:

@@ -151,6 +151,7 @@ class GcsService:
         self._boot = clock()
         self._summary_period_s = summary_period_s
         self._summary = _Tally(clock(), 0, 0, 0)
+        self._next_listen_s = -1.0
         self._next_finished_check = 0.0
         self._finished_said: set[tuple[int, int]] = set()  # (vessel, path id) whose end was said
         self.ready = asyncio.Event()
@@ -537,6 +538,13 @@ class GcsService:
         """The others' news on the mesh: a takeover, a fence, a conflict; a standby's adopted paths."""
         if self.mesh is None:
             return
+        if now_s >= self._next_listen_s:
+            # "this radio listens here": a relay (gcs.sitl.relay) learns the GCS sides it forwards
+            # the boats' frames to from what they send, and a standby sends nothing else
+            self._next_listen_s = now_s + 1.0
+            for link in self.links.values():
+                if isinstance(link, UdpLink) and link.url.scheme == "udpout":
+                    link.send(b"")
         from .core.adopt import adopt_path, take_over
         from .errors import AdoptError
         from .mesh_role import ClaimConflict, Fenced, TookOver
@@ -550,6 +558,7 @@ class GcsService:
             if isinstance(ev, TookOver):
                 words.warning("took over from GCS %r (its token went): term %d, network(s) %s",
                               ev.primary, ev.term, ", ".join(map(str, ev.networks)))
+                self.mesh.role.took_over_wall_s = self.wall()
                 self._execute(take_over(self.core, now_s))
                 if self.bus is not None:  # now this GCS speaks for the fleet: tokens and latest values
                     for vid in self.core.vessels:
@@ -616,4 +625,5 @@ class GcsService:
     def summary(self) -> dict:
         now = self.clock()
         return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
+                "mesh": self.mesh.role.describe() if self.mesh is not None else None,
                 "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()]}

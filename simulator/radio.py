@@ -190,6 +190,8 @@ class RadioStats:
     airtime_s: float = 0.0
     busy_s: float = 0.0
     collisions: int = 0
+    #: Overlaps between two different stations of the GCS side (two GCS transmitting at once).
+    gcs_overlaps: int = 0
     dropped_random: int = 0
     dropped_burst: int = 0
     dropped_queue: int = 0
@@ -322,6 +324,8 @@ class RadioChannel:
             if other.station != station and other.start_s < tx.end_s and tx.start_s < other.end_s:
                 other.collided = True
                 tx.collided = True
+                if other.side == side == GCS:
+                    self.stats.gcs_overlaps += 1
         self._pending.append(tx)
         self._station_free[station] = tx.end_s
         self._channel_free_s = max(self._channel_free_s, tx.end_s)

@@ -7,6 +7,7 @@ that claims a network already owned is refused.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import time
 from pathlib import Path
@@ -15,7 +16,7 @@ import pytest
 
 from gcs.bus import BusConfig, FleetBus, send_command
 from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY
+from tests.procs import PY, leg_mission
 
 pytestmark = pytest.mark.e2e
 
@@ -128,3 +129,95 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
             assert after["gcs"]["alpha"]["mesh"]["commands_not_owned"] == 1
     finally:
         _stop(procs)
+
+
+MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="takeover test")
+SPEED = 10.0
+
+
+def _states(path: Path) -> list[dict]:
+    out = []
+    for line in path.read_text().splitlines() if path.exists() else []:
+        try:
+            p = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut by the kill
+        if p.get("schema") == "oceano.state/1":
+            out.append(p)
+    return out
+
+
+def _last_by_vessel(states: list[dict]) -> dict[int, dict]:
+    return {s["vessel"]: s for s in states}
+
+
+def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_completes(tmp_path: Path) -> None:
+    mission = tmp_path / "mission.toml"
+    mission.write_text(MISSION)
+    zport = free_tcp_port()
+    router = f"tcp/127.0.0.1:{zport}"
+    boats_port, gcs_port = free_udp_port(), free_udp_port()
+    relay_stats = tmp_path / "relay.json"
+    common = ["--fleet", FLEET, "--link", f"udpout:127.0.0.1:{gcs_port}", "--time-scale", str(SPEED),
+              "--mission", f"1:{mission}", "--mission", f"2:{mission}", "-v"]
+    relay = _start(["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
+                    f"udpin:127.0.0.1:{gcs_port}", "--baud", str(9600 * SPEED), "--stats-json", str(relay_stats)],
+                   tmp_path / "relay.log")
+    # the standby hosts the Zenoh router: the mesh outlives the primary
+    standby = _start(["gcs", "--name", "bravo", "--standby-for", "alpha", "--zenoh-listen", router,
+                      "--states-out", str(tmp_path / "bravo.jsonl"), "--summary-out", str(tmp_path / "bravo.json"),
+                      *common], tmp_path / "bravo.log")
+    procs = [relay, standby]
+    primary = again = None
+    try:
+        _up(tmp_path / "bravo.log", procs)
+        primary = _start(["gcs", "--name", "alpha", "--zenoh-connect", router,
+                          "--states-out", str(tmp_path / "alpha.jsonl"), *common], tmp_path / "alpha.log")
+        procs.append(primary)
+        _up(tmp_path / "alpha.log", procs)
+        procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{boats_port}", "--speed", str(SPEED),
+                             "--gcs-timeout", "30"], tmp_path / "sim.log"))
+
+        def progressed() -> dict | None:
+            last = _last_by_vessel(_states(tmp_path / "alpha.jsonl"))
+            ok = len(last) == 2 and all(s.get("mission", {}).get("progress", 0) > 0.25 for s in last.values())
+            return last if ok else None
+
+        _until(progressed, 120, procs, "both missions a quarter done under the primary")
+        primary.kill()  # SIGKILL: no goodbye on the bus, its Zenoh session just ends
+        primary.wait()
+        killed_at = time.time()
+        procs.remove(primary)
+        before = _last_by_vessel(_states(tmp_path / "alpha.jsonl"))
+        held = {vid: s["mission"]["held_end"] for vid, s in before.items()}
+        path_ids = {vid: s["mission"]["path_id"] for vid, s in before.items()}
+        assert all(h > 0 for h in held.values()), held
+
+        def finished() -> bool:
+            last = _last_by_vessel(_states(tmp_path / "bravo.jsonl"))
+            return len(last) == 2 and all(s.get("mission", {}).get("finished") for s in last.values())
+
+        _until(finished, 180, procs, "both missions finished under the standby")
+
+        # the old primary comes back: it finds its network owned and does not transmit
+        again = subprocess.run(PY + ["gcs", "--name", "alpha", "--zenoh-connect", router, "--duration", "20",
+                                     *common], capture_output=True, text=True, timeout=60)
+        assert again.returncode == 2, again.stderr
+        assert "network 0: already owned by GCS 'bravo' (term 2)" in again.stderr
+    finally:
+        _stop(procs)
+    summary = json.loads((tmp_path / "bravo.json").read_text())
+    mesh = summary["mesh"]
+    assert mesh["role"] == "primary" and mesh["term"] == 2 and mesh["takeovers"] == 1
+    print(f"\ntakeover {mesh['took_over_wall_s'] - killed_at:+.3f} s after the kill -9 of the primary")
+    vessels = {v["vessel"]: v for v in summary["vessels"]}
+    assert sorted(vessels) == [1, 2]  # the same vessel ids as under the primary
+    for vid, v in vessels.items():
+        assert v["path"]["path_id"] == path_ids[vid]  # the primary's path, not a new one
+        assert v["path"]["finished"]
+        # nothing the boat had acknowledged holding before the kill was sent again
+        assert v["path"]["lowest_index_sent"] is None or v["path"]["lowest_index_sent"] >= held[vid], (vid, held)
+    radio = json.loads(relay_stats.read_text())
+    assert len(radio["gcs_peers"]) == 2  # both GCS radios were on the channel
+    assert radio["gcs_overlaps"] == 0  # never did both transmit at once
+    assert radio["per_side"]["gcs"]["sent"] > 0
