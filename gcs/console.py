@@ -9,7 +9,9 @@ so a newer GCS never crashes an older console. The fields read are listed in
 :mod:`gcs.bus.payloads`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
 vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*/alive``)
 so the table can say which fleets are there: a console started with the wrong ``--fleet``
-says so instead of showing an empty table. :class:`ConsoleFeed` takes the events of a
+says so instead of showing an empty table. With several GCS processes on the mesh
+(:mod:`gcs.bus.mesh`), :meth:`FleetView.gcs_token` follows their claims: the table names the GCS
+that owns each vessel and lists the latest takeovers under it. :class:`ConsoleFeed` takes the events of a
 :class:`gcs.bus.FleetWatch` (the console's zenoh side) and says what to print and what to
 query again; ``oceano console`` only moves events and lines between the two.
 """
@@ -23,17 +25,21 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from gcs.bus.client import FleetsSeen, Presence, PresenceSynced, Received, SourceMatching, WatchEvent
-from gcs.bus.keys import ALIVE, KINDS, check_fleet, parse_vessel_key
+from gcs.bus.client import FleetsSeen, GcsPresence, Presence, PresenceSynced, Received, SourceMatching, WatchEvent
+from gcs.bus.keys import ALIVE, KINDS, check_fleet, parse_claim_key, parse_gcs_alive_key, parse_vessel_key
+from gcs.bus.mesh import Claim, winners
 from gcs.bus.payloads import SCHEMAS
+from gcs.vessel_id import STRIDE
 
 _COLUMNS = (
     # (title, width); numbers right-aligned, text left-aligned.
     ("vessel", 6), ("kind", 8), ("x_m", 9), ("y_m", 9), ("lat_deg", 11), ("lon_deg", 12),
     ("spd_m/s", 7), ("hdg_compass°", 12), ("sig_m", 6), ("loss_%", 6), ("mission", 13),
-    ("seen_s", 7), ("status", 6),
+    ("seen_s", 7), ("gcs", 10), ("status", 6),
 )
-_LEFT = {"kind", "status", "mission"}
+_LEFT = {"kind", "status", "mission", "gcs"}
+#: How many of the latest GCS events (a takeover, a GCS gone) the table shows under it.
+GCS_EVENTS_SHOWN = 4
 
 
 @dataclass
@@ -114,6 +120,12 @@ class FleetView:
         self.presence_known = False
         #: Vessels per other fleet on the bus (:meth:`saw_fleets`); None until asked.
         self.other_fleets: dict[str, int] | None = None
+        #: The GCS processes' claims on the bus, each network's owner now and its last one.
+        self.claims: set[Claim] = set()
+        self.owned: dict[int, Claim] = {}
+        self.last_owner: dict[int, Claim] = {}
+        #: What happened among the GCS processes, newest last (takeovers, a GCS gone).
+        self.gcs_events: list[str] = []
 
     def _vessel(self, vid: int) -> VesselView:
         view = self.vessels.get(vid)
@@ -166,6 +178,46 @@ class FleetView:
         changed = view.alive is not bool(alive)
         view.alive = bool(alive)
         return changed
+
+    def gcs_token(self, key: str, alive: bool) -> list[str]:
+        """A GCS's ``alive`` or claim token appeared or went; returns the events it makes.
+
+        ``network 0: GCS 'bravo' took over from 'alpha' (term 2)`` when a network gets a new
+        owner, ``network 0: no GCS owns it now ('alpha' gone)`` when its owner's claim goes.
+        """
+        parsed = parse_claim_key(key)
+        if parsed is None:
+            if parse_gcs_alive_key(key) is None:
+                self.ignored["foreign_key"] += 1
+            return []
+        c = Claim(parsed[1], parsed[2], parsed[0])
+        (self.claims.add if alive else self.claims.discard)(c)
+        n = c.network
+        now, before = winners(x for x in self.claims if x.network == n).get(n), self.owned.get(n)
+        if now == before:
+            return []
+        if now is None:
+            del self.owned[n]
+            event = f"network {n}: no GCS owns it now ({before.name!r} gone)"
+        else:
+            self.owned[n] = now
+            previous = before or self.last_owner.get(n)
+            if previous is None:
+                event = f"network {n}: owned by GCS {now.name!r} (term {now.term})"
+            elif previous.name != now.name:
+                event = f"network {n}: GCS {now.name!r} took over from {previous.name!r} (term {now.term})"
+            else:
+                event = None  # the same GCS again
+            self.last_owner[n] = now
+        if event is None:
+            return []
+        self.gcs_events = (self.gcs_events + [event])[-GCS_EVENTS_SHOWN:]
+        return [event]
+
+    def owner(self, vid: int) -> str | None:
+        """The GCS that owns vessel ``vid``'s network now, or None."""
+        c = self.owned.get(vid // STRIDE)
+        return None if c is None else c.name
 
     def presence_synced(self) -> None:
         """The caller has learnt every existing token (its liveliness query is complete).
@@ -271,6 +323,7 @@ class FleetView:
             _fmt(loss, ".1f"),
             self.mission(view),
             _fmt(seen, ".1f"),
+            (self.owner(view.vessel) or "-")[:10],
             self.status(view, now_s),
         )
 
@@ -291,6 +344,7 @@ class FleetView:
         hint = self.hint()
         if hint is not None:
             lines.append(hint)
+        lines += [f"gcs: {event}" for event in self.gcs_events]
         if self.ignored:
             parts = ", ".join(f"{reason} {n}" for reason, n in sorted(self.ignored.items()))
             lines.append(f"ignored: {parts}")
@@ -347,6 +401,11 @@ class ConsoleFeed:
         elif isinstance(event, Presence):
             if view.liveliness(event.key, event.alive):
                 self._record(out, {"key": event.key, "via": "liveliness", "alive": event.alive,
+                                   "recv_wall_s": now_s})
+        elif isinstance(event, GcsPresence):
+            for text in view.gcs_token(event.key, event.alive):
+                out.notes.append(f"oceano console: {text}")
+                self._record(out, {"key": event.key, "via": "liveliness", "alive": event.alive, "event": text,
                                    "recv_wall_s": now_s})
         elif isinstance(event, PresenceSynced):
             view.presence_synced()

@@ -212,6 +212,15 @@ class Presence:
 
 
 @dataclass(frozen=True)
+class GcsPresence:
+    """A GCS process's token ``key`` (``gcs/<name>/alive`` or a claim ``gcs/<name>/owns/<net>/<term>``)
+    appeared (``alive``) or went."""
+
+    key: str
+    alive: bool
+
+
+@dataclass(frozen=True)
 class PresenceSynced:
     """The query for the existing tokens is complete: every token is known."""
 
@@ -236,7 +245,7 @@ class QueryDone:
     """A query finished (its events precede this one)."""
 
 
-WatchEvent = Received | Presence | PresenceSynced | FleetsSeen | SourceMatching | QueryDone
+WatchEvent = Received | Presence | GcsPresence | PresenceSynced | FleetsSeen | SourceMatching | QueryDone
 
 
 def _stamp(sample: zenoh.Sample) -> int | None:
@@ -247,8 +256,8 @@ def _stamp(sample: zenoh.Sample) -> int | None:
 class FleetWatch:
     """A console's zenoh side of one fleet: subscriptions and queries, as :data:`WatchEvent` values.
 
-    :meth:`start` subscribes to ``oceano/<fleet>/vessel/**`` and to the vessels' liveliness
-    tokens (with history, so it learns tokens that already exist), declares one querier per
+    :meth:`start` subscribes to ``oceano/<fleet>/vessel/**``, to the vessels' liveliness
+    tokens and to the GCS processes' (with history, so it learns tokens that already exist), declares one querier per
     kind and queries the latest values and the existing tokens. Zenoh's callbacks only put
     plain events on :attr:`events`, in the order zenoh delivers them; the caller takes them
     on its own thread (:meth:`next_event`) and asks again (:meth:`ask`) when a source appears.
@@ -287,6 +296,9 @@ class FleetWatch:
         self.session.liveliness().declare_subscriber(
             every_vessel(self.fleet, ALIVE),
             lambda s: put(Presence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
+        self.session.liveliness().declare_subscriber(  # which GCS owns which network (gcs.bus.mesh)
+            gcs_key(self.fleet, "*", "**"),
+            lambda s: put(GcsPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
         for kind in KINDS:
             querier = self.session.declare_querier(
                 every_vessel(self.fleet, kind), target=zenoh.QueryTarget.ALL,

@@ -184,6 +184,11 @@ def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_complete
             return last if ok else None
 
         _until(progressed, 120, procs, "both missions a quarter done under the primary")
+        console_err = tmp_path / "console.err"
+        console = subprocess.Popen(PY + ["console", "--connect", router, "--fleet", FLEET, "--json"],
+                                   stdout=open(tmp_path / "console.jsonl", "w"), stderr=open(console_err, "w"))
+        procs.append(console)
+        _until(lambda: "owned by GCS 'alpha'" in console_err.read_text(), 30, procs, "the console sees alpha")
         primary.kill()  # SIGKILL: no goodbye on the bus, its Zenoh session just ends
         primary.wait()
         killed_at = time.time()
@@ -198,6 +203,11 @@ def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_complete
             return len(last) == 2 and all(s.get("mission", {}).get("finished") for s in last.values())
 
         _until(finished, 180, procs, "both missions finished under the standby")
+        # the console said who took over, and kept showing the same vessel ids
+        assert "network 0: GCS 'bravo' took over from 'alpha' (term 2)" in console_err.read_text()
+        seen_after = {json.loads(line)["payload"]["vessel"] for line in (tmp_path / "console.jsonl").read_text().splitlines()
+                      if '"via":"sub"' in line and "/state" in line and json.loads(line)["recv_wall_s"] > killed_at + 1}
+        assert seen_after == {1, 2}
 
         # the old primary comes back: it finds its network owned and does not transmit
         again = subprocess.run(PY + ["gcs", "--name", "alpha", "--zenoh-connect", router, "--duration", "20",

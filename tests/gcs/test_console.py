@@ -51,7 +51,7 @@ def test_render_shows_the_numbers_of_each_vessel():
     table = view.render(102.0)
     cells = _row(table, 2).split()
     assert cells == ["2", "oceano", "123.4", "-56.7", "57.048123", "9.919876", "1.95",
-                     "90.0", "0.52", "3.1", "3/12", "25%", "1.5", "alive"]
+                     "90.0", "0.52", "3.1", "3/12", "25%", "1.5", "-", "alive"]  # "-": no GCS claims
     assert "compass" in table.splitlines()[0]  # says which heading convention
 
 
@@ -395,3 +395,25 @@ def test_command_cli_times_out_with_exit_2_when_nobody_serves_commands():
                              capture_output=True, text=True, timeout=WAIT_S)
     assert out.returncode == 2
     assert "no reply" in out.stderr
+
+
+def test_the_table_names_each_vessels_gcs_and_lists_a_takeover():
+    view = FleetView("f")
+    for vid in (1, 1001):
+        view.apply(f"oceano/f/vessel/{vid}/state", _state(vid), 10.0)
+    assert view.gcs_token("oceano/f/gcs/alpha/owns/0/1", True) == ["network 0: owned by GCS 'alpha' (term 1)"]
+    assert view.gcs_token("oceano/f/gcs/bravo/owns/1/1", True) == ["network 1: owned by GCS 'bravo' (term 1)"]
+    assert view.gcs_token("oceano/f/gcs/alpha/alive", True) == []
+    table = view.render(11.0)
+    assert _row(table, 1).split()[-2] == "alpha" and _row(table, 1001).split()[-2] == "bravo"
+    # alpha dies; bravo's standby... here bravo itself takes network 0 over in term 2
+    assert view.gcs_token("oceano/f/gcs/alpha/owns/0/1", False) == ["network 0: no GCS owns it now ('alpha' gone)"]
+    assert _row(view.render(11.0), 1).split()[-2] == "-"
+    assert view.gcs_token("oceano/f/gcs/bravo/owns/0/2", True) == [
+        "network 0: GCS 'bravo' took over from 'alpha' (term 2)"]
+    table = view.render(12.0)
+    assert _row(table, 1).split()[-2] == "bravo"
+    assert table.splitlines()[-1] == "gcs: network 0: GCS 'bravo' took over from 'alpha' (term 2)"
+    # a lower-term claim of a network already owned does not change its owner
+    assert view.gcs_token("oceano/f/gcs/charlie/owns/0/1", True) == []
+    assert view.gcs_token("oceano/f/gcs/x/owns/zero/1", True) == [] and view.ignored["foreign_key"] == 1
