@@ -10,6 +10,8 @@ Fault injection: :attr:`Harness.gcs_muted` and :attr:`Harness.muted_boats` switc
 transmitter off (its frames never reach the channel) to model a lost GCS or a silent boat,
 and :meth:`Harness.inject` puts a third station's frames on the air at a given time, an
 attacker on the link (they reach the boats, and collide like any other frame).
+:meth:`Harness.add_gcs` puts a second GCS core on the channel, a standby beside the first: it
+hears what the boats send, and its frames go on the air from its own station.
 """
 
 from __future__ import annotations
@@ -61,6 +63,10 @@ class Harness:
         self.muted_boats: set[int] = set()
         self._injections: list[tuple[float, int, bytes, bool]] = []
         self._n_injections = 0
+        #: Further GCS cores on the channel (:meth:`add_gcs`), each its own radio station.
+        self.others: list = []
+        #: Frames each further GCS core sent, by its index in :attr:`others`.
+        self.others_uplink: list[int] = []
 
     def inject(self, data: bytes, at_s: float | None = None, *, via_radio: bool = True,
                station: object = "attacker") -> None:
@@ -83,6 +89,22 @@ class Harness:
                 for core in self.sim.cores:
                     core.receive(data, self.t_s)
 
+    def add_gcs(self, core) -> None:
+        """Another GCS core on the same channel (station ``("gcs", k)``), e.g. a standby."""
+        core.add_link("radio", datagram=True)
+        self.others.append(core)
+        self.others_uplink.append(0)
+
+    def _run_others(self, deliveries: list) -> None:
+        for k, core in enumerate(self.others):
+            actions = core.tick(self.t_s)
+            for d in deliveries:
+                actions += core.receive("radio", "relay", d.data, d.t_s)
+            for a in actions:
+                if isinstance(a, Send):
+                    self.radio.transmit(self.t_s, "gcs", a.data, station=("gcs", k + 1))
+                    self.others_uplink[k] += 1
+
     def run(self, duration_s: float) -> HarnessStats:
         end = self.t_s + duration_s
         while self.t_s < end - 1e-9:
@@ -97,7 +119,10 @@ class Harness:
                     self.stats.downlink_frames += 1
             self._inject_due()
             actions = self.gcs.tick(self.t_s)
-            for d in self.radio.deliveries(self.t_s):
+            deliveries = self.radio.deliveries(self.t_s)
+            if self.others:
+                self._run_others([d for d in deliveries if d.side == "gcs"])
+            for d in deliveries:
                 if d.side == "gcs":
                     self.stats.delivered_to_gcs += 1
                     actions += self.gcs.receive("radio", "relay", d.data, d.t_s)
