@@ -21,7 +21,8 @@ import json
 import queue
 from dataclasses import dataclass, field
 
-from .bus.mesh import Claim, ClaimSeen, GcsSeen, MeshEvent, Presence
+from .bus.keys import every_vessel
+from .bus.mesh import Claim, GcsSeen, MeshEvent, Presence
 from .errors import NotOwner
 from .vessel_id import STRIDE
 
@@ -172,8 +173,6 @@ class MeshShell:
         """Join: refuse networks another GCS owns (:class:`NetworkClaimed`), claim them, or stand by."""
         role = self.role
         if role.standby:
-            from .bus.keys import every_vessel
-
             self._path_sub = self.bus.session.declare_subscriber(
                 every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes()))
             for reply in self.bus.session.get(every_vessel(self.bus.fleet, "path"), timeout=self.timeout_s):
