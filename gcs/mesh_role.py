@@ -22,7 +22,7 @@ import queue
 from dataclasses import dataclass, field
 
 from .bus.keys import every_vessel
-from .bus.mesh import Claim, GcsSeen, MeshEvent, Presence
+from .bus.mesh import Claim, GcsSeen, MeshEvent, Presence, alive_names
 from .errors import NotOwner
 from .vessel_id import STRIDE
 
@@ -169,10 +169,17 @@ class MeshShell:
     def name(self) -> str:
         return self.role.name
 
-    def open(self) -> list[RoleEvent]:
-        """Join: refuse networks another GCS owns (:class:`NetworkClaimed`), claim them, or stand by."""
+    def open(self) -> list[str]:
+        """Join: refuse networks another GCS owns (:class:`NetworkClaimed`), claim them, or stand by.
+
+        Returns what to tell the person running it (a standby whose primary is not on the bus yet).
+        """
         role = self.role
+        notes = []
         if role.standby:
+            if role.standby_for not in alive_names(self.bus.session, self.bus.fleet, self.timeout_s):
+                notes.append(f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it appears, "
+                             "and taking over only once it has gone")
             self._path_sub = self.bus.session.declare_subscriber(
                 every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes()))
             for reply in self.bus.session.get(every_vessel(self.bus.fleet, "path"), timeout=self.timeout_s):
@@ -182,7 +189,7 @@ class MeshShell:
             role.first_term(self.presence.check_free(role.networks, self.timeout_s))
             self.presence.claim(role.networks, role.term)
         self.presence.start()
-        return []
+        return notes
 
     def _on_path(self, data: bytes) -> None:
         try:

@@ -162,7 +162,8 @@ class GcsService:
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
         if self.mesh is not None:
-            self.mesh.open()  # a network another GCS owns: NetworkClaimed, before any link opens
+            for note in self.mesh.open():  # a network another GCS owns: NetworkClaimed, before any link opens
+                words.warning("%s", note)
         if self._store is not None:
             records = self._store.load()
             # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside file.
@@ -432,6 +433,11 @@ class GcsService:
             parts.append(f"Zenoh {z.mode} on {', '.join(z.listen)}, fleet {self.config.fleet}")
         out = self.config.mavlink_out_url
         parts.append(f"MAVLink out {out}" if out else "no MAVLink out")
+        if self.mesh is not None:
+            r = self.mesh.role
+            nets = ", ".join(map(str, sorted(r.networks)))
+            parts.append(f"GCS {r.name!r} standing by for {r.standby_for!r} (network {nets}, listening only)"
+                         if r.standby else f"GCS {r.name!r} owning network {nets} (term {r.term})")
         return "GCS up: " + "; ".join(parts)
 
     def _finished_paths(self) -> set[tuple[int, int]]:

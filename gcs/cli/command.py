@@ -1,8 +1,10 @@
 """``oceano command``: send one operator command to the GCS over Zenoh and print the reply.
 
-The command is a JSON object ``{"verb": VERB, "vessel": N, KEY: VALUE...}`` sent as a query
-on ``oceano/<fleet>/command``; the GCS answers ``{"ok": true, "result": {...}}`` or
-``{"ok": false, "error": {"type": ..., "message": ...}}``. It is printed for a person (``status``
+The command is a JSON object ``{"verb": VERB, "vessel": N, KEY: VALUE...}`` sent as a query to
+the GCS that owns the vessel (with several GCS processes on the mesh; :func:`gcs.bus.send_command`),
+to every GCS for a fleet-wide verb (``status`` then lists every vessel once, with its GCS); the
+GCS answers ``{"ok": true, "result": {...}}`` or ``{"ok": false, "error": {"type": ...,
+"message": ...}}``. It is printed for a person (``status``
 as a table of vessels, plans and the non-zero counters; every other verb as one line, an error
 reply on stderr), or with ``--json`` as the reply's one JSON line, for scripts.
 ``--arg KEY=VALUE`` values are read as JSON when they parse (``speed_mps=1.5``,
@@ -121,11 +123,13 @@ _COLUMNS = ("vessel", "kind", "mode", "armed", "lost", "samples", "last seen", "
 def status_table(status: dict) -> str:
     """The ``status`` reply as a person reads it: one row per vessel, one line per network plan,
     then the counters that are not zero, the refusals and the faults."""
-    rows = [_COLUMNS] + [_vessel_row(v) for v in status["vessels"]]
+    owned = len({v.get("gcs") for v in status["vessels"]} - {None}) > 1  # several GCS on the mesh: say whose
+    columns = _COLUMNS + (("gcs",) if owned else ())
+    rows = [columns] + [_vessel_row(v) + ((str(v.get("gcs") or "-"),) if owned else ()) for v in status["vessels"]]
     if len(rows) == 1:
         lines = ["no vessels heard yet"]
     else:
-        widths = [max(len(r[i]) for r in rows) for i in range(len(_COLUMNS))]
+        widths = [max(len(r[i]) for r in rows) for i in range(len(columns))]
         lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
     lines.append("")
     plans = status.get("plans") or {}
@@ -135,6 +139,13 @@ def status_table(status: dict) -> str:
                      f"cycle {p['cycle_s']:g} s, {p['utilisation']:.0%} of the channel")
     if not plans:
         lines.append("no link plan yet")
+    meshes = status.get("gcs") or ({"": {"mesh": status["mesh"]}} if isinstance(status.get("mesh"), dict) else {})
+    for part in meshes.values():
+        m = part.get("mesh") if isinstance(part, dict) else None
+        if isinstance(m, dict):
+            nets = ", ".join(map(str, m.get("networks") or [])) or "none"
+            whose = f" for {m['standby_for']}" if m.get("standby_for") else ""
+            lines.append(f"gcs {m.get('name')}: {m.get('role')}{whose}, network {nets}, term {m.get('term')}")
     service = status.get("service") or {}
     # the service's own tables below; its command counts are the core's again
     own = {k: v for k, v in service.items() if k not in _LISTED_APART}
