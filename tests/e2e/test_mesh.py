@@ -16,7 +16,7 @@ import pytest
 
 from gcs.bus import BusConfig, FleetBus, send_command
 from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY, leg_mission
+from tests.procs import PY, leg_mission, mavlink_listener
 
 pytestmark = pytest.mark.e2e
 
@@ -152,6 +152,11 @@ def _last_by_vessel(states: list[dict]) -> dict[int, dict]:
 
 
 def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_completes(tmp_path: Path) -> None:
+    with mavlink_listener() as (qgc_a, seen_a), mavlink_listener() as (qgc_b, seen_b):
+        _takeover(tmp_path, qgc_a, seen_a, qgc_b, seen_b)
+
+
+def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict) -> None:
     mission = tmp_path / "mission.toml"
     mission.write_text(MISSION)
     zport = free_tcp_port()
@@ -165,6 +170,7 @@ def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_complete
                    tmp_path / "relay.log")
     # the standby hosts the Zenoh router: the mesh outlives the primary
     standby = _start(["gcs", "--name", "bravo", "--standby-for", "alpha", "--zenoh-listen", router,
+                      "--mavlink-out", f"udpout:127.0.0.1:{qgc_b}",
                       "--states-out", str(tmp_path / "bravo.jsonl"), "--summary-out", str(tmp_path / "bravo.json"),
                       *common], tmp_path / "bravo.log")
     procs = [relay, standby]
@@ -172,6 +178,7 @@ def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_complete
     try:
         _up(tmp_path / "bravo.log", procs)
         primary = _start(["gcs", "--name", "alpha", "--zenoh-connect", router,
+                          "--mavlink-out", f"udpout:127.0.0.1:{qgc_a}",
                           "--states-out", str(tmp_path / "alpha.jsonl"), *common], tmp_path / "alpha.log")
         procs.append(primary)
         _up(tmp_path / "alpha.log", procs)
@@ -189,6 +196,7 @@ def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_complete
                                    stdout=open(tmp_path / "console.jsonl", "w"), stderr=open(console_err, "w"))
         procs.append(console)
         _until(lambda: "owned by GCS 'alpha'" in console_err.read_text(), 30, procs, "the console sees alpha")
+        assert {1, 2} <= set(seen_a) and not seen_b  # MAVLink out: the primary's only
         primary.kill()  # SIGKILL: no goodbye on the bus, its Zenoh session just ends
         primary.wait()
         killed_at = time.time()
@@ -208,6 +216,7 @@ def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_complete
         seen_after = {json.loads(line)["payload"]["vessel"] for line in (tmp_path / "console.jsonl").read_text().splitlines()
                       if '"via":"sub"' in line and "/state" in line and json.loads(line)["recv_wall_s"] > killed_at + 1}
         assert seen_after == {1, 2}
+        assert {1, 2} <= set(seen_b)  # a MAVLink client of the standby sees the same system ids
 
         # the old primary comes back: it finds its network owned and does not transmit
         again = subprocess.run(PY + ["gcs", "--name", "alpha", "--zenoh-connect", router, "--duration", "20",
