@@ -7,9 +7,11 @@ is the transmit gate the core's transmitter reads: a network in it gets no beaco
 
 Fencing, so that only one GCS ever transmits on a network: a standby starts with every network
 fenced and opens them only when it takes over, with a term above the one it replaces; a GCS that
-sees a claim of one of its networks that beats its own (a higher term, as after a takeover it
-missed behind a cut link) fences that network at once and stays fenced, saying so, until it is
-restarted (a restarted GCS finds the networks owned and refuses them, :class:`NetworkClaimed`).
+sees a claim of one of its networks in a higher term (a takeover it missed behind a cut link), or
+in its own term while its own claim is new (two GCS started at once, and the start-up check of
+:meth:`MeshShell.open` could not see the other yet), fences that network at once and stays
+fenced, saying so, until it is restarted (a restarted GCS finds the networks owned and refuses
+them, :class:`NetworkClaimed`).
 
 :class:`MeshShell` is the thin IO around it: the :class:`~gcs.bus.mesh.Presence` tokens, the
 standby's subscription to the primary's paths, and the events drained on the service's loop.
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import json
 import queue
+import time
 from dataclasses import dataclass, field
 
 from .bus.keys import every_vessel
@@ -66,6 +69,9 @@ class MeshRole:
     primary_seen: bool = False
     #: Unix time (s) of the takeover, set by the service (None: none yet).
     took_over_wall_s: float | None = None
+    #: When this GCS claimed its networks (:meth:`claimed`), and how long it counts as new.
+    claimed_at_s: float | None = None
+    grace_s: float = 3.0
     stats: dict[str, int] = field(default_factory=lambda: {
         "takeovers": 0, "claim_conflicts": 0, "networks_fenced": 0, "commands_not_owned": 0})
 
@@ -78,6 +84,11 @@ class MeshRole:
         return self.standby_for is not None
 
     @property
+    def listening(self) -> bool:
+        """Whether this GCS only listens: a standby, or fenced off every network it has."""
+        return self.standby or (bool(self.networks) and self.fenced >= self.networks)
+
+    @property
     def role(self) -> str:
         return "standby" if self.standby else "fenced" if self.fenced else "primary"
 
@@ -86,7 +97,15 @@ class MeshRole:
         self.term = max([c.term for n, c in taken.items() if n in self.networks], default=0) + 1
         return self.term
 
-    def on_event(self, ev: MeshEvent) -> list[RoleEvent]:
+    def claimed(self, now_s: float) -> None:
+        """This GCS declared its claims at ``now_s`` (s, the caller's clock)."""
+        self.claimed_at_s = now_s
+
+    def _newcomer(self, now_s: float | None) -> bool:
+        return now_s is not None and self.claimed_at_s is not None and now_s - self.claimed_at_s < self.grace_s
+
+    def on_event(self, ev: MeshEvent, now_s: float | None = None) -> list[RoleEvent]:
+        """Decide on one event seen at ``now_s`` (s, the clock of :meth:`claimed`)."""
         if isinstance(ev, GcsSeen):
             if ev.name != self.standby_for:
                 return []
@@ -101,7 +120,10 @@ class MeshRole:
         self.others[(c.name, c.network)] = c
         if self.standby or c.network not in self.networks or c.network in self.fenced:
             return []
-        if c.beats(Claim(c.network, self.term, self.name)):
+        # A higher term wins (a takeover); of two claims in one term the newer yields: a GCS
+        # that claimed within the last grace_s yields to one it had not seen (both, if both are
+        # new: nobody transmits rather than two), one that has held the network longer keeps it.
+        if c.term > self.term or (c.term == self.term and self._newcomer(now_s)):
             self.fenced.add(c.network)
             self.stats["networks_fenced"] += 1
             return [Fenced(c)]
@@ -186,8 +208,10 @@ class MeshShell:
                 if reply.ok is not None:
                     self._on_path(reply.ok.payload.to_bytes())
         else:
+            self.presence.settle(self.timeout_s)
             role.first_term(self.presence.check_free(role.networks, self.timeout_s))
             self.presence.claim(role.networks, role.term)
+            role.claimed(time.monotonic())
         self.presence.start()
         return notes
 
@@ -205,9 +229,10 @@ class MeshShell:
                 ev = self.presence.events.get_nowait()
             except queue.Empty:
                 return out
-            for decided in self.role.on_event(ev):
+            for decided in self.role.on_event(ev, time.monotonic()):
                 if isinstance(decided, TookOver):
                     self.presence.claim(decided.networks, decided.term)
+                    self.role.claimed(time.monotonic())
                     if self._path_sub is not None:
                         self._path_sub.undeclare()
                         self._path_sub = None

@@ -538,7 +538,8 @@ class GcsService:
 
     @property
     def _standing_by(self) -> bool:
-        return self.mesh is not None and self.mesh.role.standby
+        """A standby, or a GCS fenced off all its networks: it says nothing of vessels on the bus."""
+        return self.mesh is not None and self.mesh.role.listening
 
     def _mesh_step(self, now_s: float) -> None:
         """The others' news on the mesh: a takeover, a fence, a conflict; a standby's adopted paths."""

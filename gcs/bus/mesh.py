@@ -156,9 +156,27 @@ class Presence:
         """The owner of each network among the other GCS processes' claims (a query)."""
         return winners(c for c in claims(self.session, self.fleet, timeout_s) if c.name != self.name)
 
+    def settle(self, timeout_s: float = 2.0, step_s: float = 0.1) -> None:
+        """Wait until two queries of the claims, ``step_s`` apart, agree (at most ``timeout_s``).
+
+        A session that has just joined a mesh gets an empty answer to its first query before the
+        routes to the others' tokens are in place; the second one sees them.
+        """
+        import time
+
+        end = time.monotonic() + timeout_s
+        last = None
+        while time.monotonic() < end:
+            found = set(claims(self.session, self.fleet, timeout_s))
+            if found == last:
+                return
+            last = found
+            time.sleep(step_s)
+
     def check_free(self, networks: Iterable[int], timeout_s: float = 2.0) -> dict[int, Claim]:
         """Raise :class:`NetworkClaimed` if another GCS owns one of ``networks`` now (a GCS that
-        starts never takes a network over: only a standby does, when its primary is gone).
+        starts never takes a network over: only a standby does, when its primary is gone). Call
+        :meth:`settle` first on a session that has just joined.
         Returns the owners of the other networks."""
         taken = self.others(timeout_s)
         for n in sorted(set(networks)):

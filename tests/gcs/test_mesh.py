@@ -32,6 +32,7 @@ def test_a_standby_takes_over_only_after_it_saw_its_primary_and_the_primary_went
 
 def test_a_primary_fences_a_network_a_newer_claim_took_and_counts_an_older_one():
     role = MeshRole("alpha", frozenset({0, 1}), term=2)
+    role.claimed(0.0)
     older = Claim(1, 1, "zulu")
     assert role.on_event(ClaimSeen(older, True)) == [ClaimConflict(older)]
     newer = Claim(0, 3, "bravo")
@@ -40,6 +41,24 @@ def test_a_primary_fences_a_network_a_newer_claim_took_and_counts_an_older_one()
     assert role.on_event(ClaimSeen(newer, False)) == []
     assert role.fenced == {0}  # it stays quiet until restarted: never transmits on its own again
     assert role.stats["claim_conflicts"] == 1 and role.stats["networks_fenced"] == 1
+    assert not role.listening  # network 1 is still its own
+    role.on_event(ClaimSeen(Claim(1, 3, "bravo"), True))
+    assert role.listening and role.owner_of(1) == "bravo"
+
+
+def test_of_two_claims_in_one_term_the_newer_yields_and_two_new_ones_both_do():
+    old, new = MeshRole("zulu", frozenset({0})), MeshRole("alpha", frozenset({0}))
+    old.claimed(0.0)
+    new.claimed(100.0)
+    # the newcomer's start-up check missed zulu: it yields, whatever the names; zulu keeps it
+    assert new.on_event(ClaimSeen(Claim(0, 1, "zulu"), True), 100.5) == [Fenced(Claim(0, 1, "zulu"))]
+    assert old.on_event(ClaimSeen(Claim(0, 1, "alpha"), True), 100.5) == [ClaimConflict(Claim(0, 1, "alpha"))]
+    assert new.fenced == {0} and old.fenced == set()
+    a, b = MeshRole("a", frozenset({0})), MeshRole("b", frozenset({0}))
+    a.claimed(0.0)
+    b.claimed(0.1)
+    assert a.on_event(ClaimSeen(Claim(0, 1, "b"), True), 0.2) and b.on_event(ClaimSeen(Claim(0, 1, "a"), True), 0.2)
+    assert a.fenced == b.fenced == {0}  # started at once: neither transmits
 
 
 def test_a_command_for_a_vessel_another_gcs_owns_is_refused_naming_it():

@@ -1,0 +1,65 @@
+"""The GCS processes' tokens on real Zenoh sessions (loopback): claims, refusals, a token gone with its session."""
+
+from __future__ import annotations
+
+import queue
+
+import pytest
+
+from gcs.bus import BusConfig, FleetBus, send_command
+from gcs.bus.mesh import Claim, ClaimSeen, GcsSeen, Presence, alive_names, owners
+from gcs.errors import NetworkClaimed
+from tests.gcs.test_bus import WAIT_S, free_endpoint
+
+
+def _next(events: queue.Queue, want) -> object:
+    while True:
+        ev = events.get(timeout=WAIT_S)
+        if want(ev):
+            return ev
+
+
+def test_claims_are_seen_refused_when_taken_and_gone_with_their_session():
+    endpoint = free_endpoint()
+    with FleetBus(BusConfig(fleet="m", listen=(endpoint,))) as router:
+        alpha = Presence(router.session, "m", "alpha").start()
+        alpha.check_free([0, 1])
+        alpha.claim([0, 1], term=1)
+        peer = FleetBus(BusConfig(fleet="m", mode="peer", connect=(endpoint,), listen=())).open()
+        bravo = Presence(peer.session, "m", "bravo").start()
+        bravo.settle(WAIT_S)
+        with pytest.raises(NetworkClaimed, match="network 1: already owned by GCS 'alpha' \\(term 1\\)"):
+            bravo.check_free([1, 2])
+        assert bravo.check_free([2, 3]) == {0: Claim(0, 1, "alpha"), 1: Claim(1, 1, "alpha")}
+        bravo.claim([2], term=1)
+        assert _next(alpha.events, lambda e: isinstance(e, ClaimSeen)) == ClaimSeen(Claim(2, 1, "bravo"), True)
+        assert owners(router.session, "m") == {0: Claim(0, 1, "alpha"), 1: Claim(1, 1, "alpha"),
+                                               2: Claim(2, 1, "bravo")}
+        assert alive_names(router.session, "m") == {"alpha", "bravo"}
+        peer.close()  # bravo's session ends without a word: its tokens go with it
+        gone = {_next(alpha.events, lambda e: not getattr(e, "alive", getattr(e, "present", True)))
+                for _ in range(2)}
+        assert gone == {GcsSeen("bravo", False), ClaimSeen(Claim(2, 1, "bravo"), False)}
+        assert set(owners(router.session, "m")) == {0, 1}
+        alpha.release([1])
+        assert set(owners(router.session, "m")) == {0}
+        alpha.close()
+
+
+def test_a_command_goes_to_the_owner_of_its_vessel_and_status_to_every_gcs():
+    endpoint = free_endpoint()
+    with FleetBus(BusConfig(fleet="m", listen=(endpoint,))) as a, \
+            FleetBus(BusConfig(fleet="m", mode="peer", connect=(endpoint,), listen=())) as b:
+        for bus, name, net in ((a, "alpha", 0), (b, "bravo", 1)):
+            presence = Presence(bus.session, "m", name).start()
+            presence.claim([net], term=1)
+            bus.serve_commands(lambda req, name=name, net=net: {
+                "answered_by": name, "vessels": [{"vessel": net * 1000 + 1, "network": net}], "stats": {"n": 1}},
+                gcs_name=name)
+        with FleetBus(BusConfig(fleet="m", mode="client", connect=(endpoint,), listen=())) as client:
+            for vid, who in ((1, "alpha"), (1001, "bravo"), (1002, "bravo")):
+                reply = send_command(client, None, {"verb": "hold", "vessel": vid}, WAIT_S)
+                assert reply["result"]["answered_by"] == who
+            merged = send_command(client, None, {"verb": "status"}, WAIT_S)["result"]
+            assert [(v["vessel"], v["gcs"]) for v in merged["vessels"]] == [(1, "alpha"), (1001, "bravo")]
+            assert merged["stats"] == {"n": 2}
