@@ -64,14 +64,14 @@ def bus(request, tmp_path: Path) -> Iterator[Bus]:
     router_cfg = BusConfig(fleet=FLEET, listen=(endpoint,), users_file=str(users), gcs_users=("gcs",))
     if request.param == "embedded":
         with FleetBus(router_cfg) as gcs:
-            gcs.serve_commands(_handler(handled))
+            gcs.serve_commands(_handler(handled), gcs_name="alpha")
             yield Bus(gcs, endpoint, handled)
         return
     with zenoh.open(router_cfg.to_zenoh()):
         gcs_cfg = BusConfig.client((endpoint,), fleet=FLEET, connect_timeout_s=2.0,
                                    credentials=("gcs", "gcs-secret"))
         with FleetBus(gcs_cfg) as gcs:
-            gcs.serve_commands(_handler(handled))
+            gcs.serve_commands(_handler(handled), gcs_name="alpha")
             with zenoh.open(BusConfig.client((endpoint,), fleet=FLEET, credentials=(
                     "operator", "op-secret")).to_zenoh()) as probe:
                 # the GCS's command queryable has reached the router
@@ -157,6 +157,8 @@ def test_console_queryable_never_sees_nor_answers_an_operator_command(bus: Bus) 
     (f"{PREFIX}/command/hold", {"vessel": 1}),
     (f"{PREFIX}/**", {"verb": "hold", "vessel": 1}),  # a sweep with a payload is a command
     ("oceano/*/command", {"verb": "hold", "vessel": 1}),
+    (f"{PREFIX}/gcs/alpha/command", {"verb": "hold", "vessel": 1}),  # a GCS's own command key
+    (f"{PREFIX}/gcs/*/command", {"verb": "status"}),
 ])
 def test_console_command_gets_no_reply(bus: Bus, key: str, payload: dict) -> None:
     with bus.console() as console:
@@ -225,3 +227,24 @@ def test_roles_follow_the_configured_accounts(tmp_path: Path) -> None:
     assert all(r["permission"] == "allow" for r in acl["rules"])
     with pytest.raises(ValueError, match="boss"):
         BusConfig(users_file=str(users), operators=("boss",), gcs_users=("boss",))
+
+
+def test_operator_commands_reach_the_owner_and_a_console_sees_who_owns_what(bus: Bus) -> None:
+    from gcs.bus.mesh import Claim, Presence, owners
+
+    presence = Presence(bus.gcs.session, FLEET, "alpha").start()
+    presence.claim([0], term=1)
+    try:
+        with bus.console() as console, bus.operator() as operator:
+            barrier(console, FLEET)
+            assert owners(console, FLEET, WAIT_S) == {0: Claim(0, 1, "alpha")}  # readers see the claims
+            reply = send_command(operator, FLEET, {"verb": "hold", "vessel": 2}, timeout_s=WAIT_S)
+            direct = [r.ok for r in operator.get(f"{PREFIX}/gcs/alpha/command", timeout=WAIT_S,
+                                                 payload=json.dumps({"verb": "resume", "vessel": 2}))]
+            assert [str(r.key_expr) for r in direct if r is not None] == [f"{PREFIX}/gcs/alpha/command"]
+            with pytest.raises(CommandTimeout):
+                send_command(console, FLEET, {"verb": "hold", "vessel": 2}, timeout_s=0.5)
+    finally:
+        presence.close()
+    assert reply == {"ok": True, "result": {"genuine": True, "verb": "hold"}}
+    assert [r["verb"] for r in bus.handled] == ["hold", "resume"]
