@@ -73,7 +73,7 @@ class MeshRole:
     claimed_at_s: float | None = None
     grace_s: float = 3.0
     stats: dict[str, int] = field(default_factory=lambda: {
-        "takeovers": 0, "claim_conflicts": 0, "networks_fenced": 0, "commands_not_owned": 0})
+        "takeovers": 0, "claim_conflicts": 0, "networks_fenced": 0, "commands_not_owned": 0, "paths_refused": 0})
 
     def __post_init__(self) -> None:
         if self.standby:

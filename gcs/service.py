@@ -559,8 +559,9 @@ class GcsService:
         for payload in self.mesh.adopted_paths():
             try:
                 self._execute(adopt_path(self.core, payload))
-            except AdoptError as exc:
-                self._fault("mesh.adopt", exc)
+            except AdoptError as exc:  # counted; a path change is rare enough to be said each time
+                self.mesh.role.stats["paths_refused"] += 1
+                log.warning("standby: %s", exc)
         for ev in self.mesh.poll():
             if isinstance(ev, TookOver):
                 words.warning("took over from GCS %r (its token went): term %d, network(s) %s",
