@@ -63,14 +63,15 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
     pa, pb, pc = free_udp_port(), free_udp_port(), free_udp_port()
     procs = [
         _start(["gcs", "--name", "alpha", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pa}",
-                "--zenoh-listen", router], tmp_path / "alpha.log"),
+                "--zenoh-listen", router, "--time-scale", "5"], tmp_path / "alpha.log"),
     ]
     try:
         _up(tmp_path / "alpha.log", procs)  # alpha's router is up before bravo joins it
-        procs.append(_start(["gcs", "--name", "bravo", "--fleet", FLEET, "--link",
-                             f"udpin:127.0.0.1:{pb}?network=1", "--zenoh-connect", router], tmp_path / "bravo.log"))
-        procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{pa}"], tmp_path / "sim_a.log"))
-        procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{pb}"], tmp_path / "sim_b.log"))
+        procs.append(_start(["gcs", "--name", "bravo", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pb}?network=1",
+                             "--zenoh-connect", router, "--time-scale", "5"], tmp_path / "bravo.log"))
+        for port in (pa, pb):  # five times faster on every clock: the boats and both GCS
+            procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "5",
+                                 "--gcs-timeout", "30"], tmp_path / f"sim_{port}.log"))
         with FleetBus(BusConfig(fleet=FLEET, mode="client", connect=(router,), listen=())) as client:
             def status() -> dict | None:
                 reply = send_command(client, None, {"verb": "status"}, 5.0)
