@@ -248,3 +248,21 @@ def test_operator_commands_reach_the_owner_and_a_console_sees_who_owns_what(bus:
         presence.close()
     assert reply == {"ok": True, "result": {"genuine": True, "verb": "hold"}}
     assert [r["verb"] for r in bus.handled] == ["hold", "resume"]
+
+
+def test_a_console_cannot_claim_a_network_and_so_cannot_fence_a_gcs_or_take_its_commands(bus: Bus) -> None:
+    from gcs.bus.mesh import Claim, ClaimSeen, Presence, owners
+
+    presence = Presence(bus.gcs.session, FLEET, "alpha").start()
+    presence.claim([0], term=1)
+    try:
+        with bus.console() as console, bus.operator() as operator:
+            console.liveliness().declare_token(f"{PREFIX}/gcs/evil/owns/0/99")  # a higher term, if it counted
+            barrier(console, FLEET)
+            barrier(operator, FLEET)
+            assert owners(operator, FLEET, WAIT_S) == {0: Claim(0, 1, "alpha")}
+            assert not any(isinstance(e, ClaimSeen) and e.claim.name == "evil" for e in list(presence.events.queue))
+            reply = send_command(operator, FLEET, {"verb": "hold", "vessel": 1}, timeout_s=WAIT_S)
+    finally:
+        presence.close()
+    assert reply["ok"] and [r["verb"] for r in bus.handled] == ["hold"]
