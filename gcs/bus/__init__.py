@@ -5,7 +5,8 @@ One module a role: :mod:`~gcs.bus.keys` (the key space ``oceano/<fleet>/...``),
 :mod:`~gcs.bus.acl` (logins and the access control by role), :mod:`~gcs.bus.config`
 (:class:`BusConfig`), :mod:`~gcs.bus.session` (:class:`FleetBus`, the GCS's session),
 :mod:`~gcs.bus.client` (:func:`send_command`, :func:`asyncio_handler` and the console's
-:class:`FleetWatch`), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in
+:class:`FleetWatch`), :mod:`~gcs.bus.mesh` (several GCS processes on one mesh: their claims of
+networks and the merged replies), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in
 ``__all__`` are the public face: ``from gcs.bus import FleetBus``.
 """
 
@@ -20,6 +21,8 @@ from .errors import (
     CommandRefused,
     CommandReplyError,
     CommandTimeout,
+    NetworkClaimed,
+    NotOwner,
 )
 from .keys import (
     ALIVE,
@@ -78,7 +81,7 @@ __all__ = [
     "SCHEMA_GNSS", "SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_SAMPLE", "SCHEMA_STATE",
     "BusClosedError", "BusConfig", "BusConfigError", "BusError", "BusKeyError", "BusOpenError",
     "BusPayloadError", "BusStats", "CommandHandler", "CommandPayloadError", "CommandRefused",
-    "CommandReplyError", "CommandTimeout", "FleetBus", "FleetWatch",
+    "CommandReplyError", "CommandTimeout", "FleetBus", "FleetWatch", "NetworkClaimed", "NotOwner",
     "access_control", "asyncio_handler", "check_endpoint", "check_fleet", "check_vessel", "command_key",
     "encode_payload", "every_vessel", "fleet_prefix", "is_fleet_name", "json_depth", "parse_cfg_override",
     "parse_vessel_key", "read_credentials", "read_users_file", "send_command", "vessel_key", "vessels_key",
