@@ -27,7 +27,7 @@ from typing import Any
 
 from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
-from .errors import CommandFailed, StoreError
+from .errors import CommandFailed, NotOwner, StoreError
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .linkplan import price_batches
 from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
@@ -381,8 +381,8 @@ class GcsService:
         self.stats.commands += 1
         if self.mesh is not None:
             try:
-                self.mesh.role.check_command(request)  # NotOwner: another GCS serves that vessel
-            except Exception:
+                self.mesh.role.check_command(request)
+            except NotOwner:  # another GCS serves that vessel (counted by the role too)
                 self.stats.command_errors += 1
                 raise
         try:
