@@ -34,6 +34,10 @@ Example ``gcs.toml``::
     [mavlink_out]
     url = "udpout:127.0.0.1:14551"         # where QGroundControl / MAVProxy listen
 
+    [mesh]                                 # several GCS processes on one Zenoh mesh
+    name = "mothership"                    # this GCS's name on the bus (default gcs-<host>-<pid>)
+    # standby_for = "shore"                # listen only; take shore's networks over when it goes
+
     [radio]
     baud = 9600
     rate_hz = 5.0

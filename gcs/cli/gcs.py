@@ -102,7 +102,8 @@ def build_config(args: argparse.Namespace):
     from gcs.bus.errors import BusKeyError
     from gcs.bus.keys import check_gcs_name
 
-    for flag, value in (("--name", mesh.name), ("--standby-for", mesh.standby_for)):
+    for flag, value in (("--name (or [mesh] name)", mesh.name), ("--standby-for (or [mesh] standby_for)",
+                                                                  mesh.standby_for)):
         try:
             if value is not None:
                 check_gcs_name(value)
