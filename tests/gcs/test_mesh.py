@@ -150,3 +150,24 @@ def test_the_standby_takes_the_uplink_over_on_the_sim_clock_without_resending_wh
     assert resumed_at - took_over_at <= 3.0  # simulated seconds: 3 cycles
     assert sum(v.path.windows_acked for v in standby.vessels.values()) > 0  # and it did send the rest
     assert radio.stats.gcs_overlaps == 0
+
+
+def test_the_mesh_table_and_its_flags(tmp_path):
+    import argparse
+
+    from gcs.cli.gcs import add_arguments, build_config
+    from gcs.config import ConfigError
+
+    toml = tmp_path / "gcs.toml"
+    toml.write_text('[mesh]\nname = "mothership"\nstandby_for = "shore"\n')
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    cfg = build_config(parser.parse_args(["--config", str(toml)]))
+    assert (cfg.mesh.name, cfg.mesh.standby_for) == ("mothership", "shore")
+    cfg = build_config(parser.parse_args(["--config", str(toml), "--name", "boat-b", "--standby-for", "boat-a"]))
+    assert (cfg.mesh.name, cfg.mesh.standby_for) == ("boat-b", "boat-a")
+    with pytest.raises(ConfigError, match="cannot stand by for itself"):
+        build_config(parser.parse_args(["--name", "x", "--standby-for", "x"]))
+    toml.write_text('[mesh]\nnmae = "typo"\n')
+    with pytest.raises(ConfigError, match="unknown key 'nmae'"):
+        build_config(parser.parse_args(["--config", str(toml)]))
