@@ -67,8 +67,10 @@ class MeshRole:
     fenced: set[int] = field(default_factory=set)
     others: dict[tuple[str, int], Claim] = field(default_factory=dict)
     primary_seen: bool = False
-    #: Unix time (s) of the takeover, set by the service (None: none yet).
+    #: Unix time (s) of the takeover and of this GCS's first beacon after it, set by the service.
     took_over_wall_s: float | None = None
+    first_beacon_wall_s: float | None = None
+    beacons_at_takeover: int = 0
     #: When this GCS claimed its networks (:meth:`claimed`), and how long it counts as new.
     claimed_at_s: float | None = None
     grace_s: float = 3.0
@@ -172,7 +174,8 @@ class MeshRole:
         """The ``mesh`` part of a status reply."""
         return {"name": self.name, "role": self.role, "term": self.term, "networks": sorted(self.networks),
                 "fenced": sorted(self.fenced), "standby_for": self.standby_for,
-                "took_over_wall_s": self.took_over_wall_s, **self.stats}
+                "took_over_wall_s": self.took_over_wall_s, "first_beacon_wall_s": self.first_beacon_wall_s,
+                **self.stats}
 
 
 class MeshShell:

@@ -556,6 +556,11 @@ class GcsService:
         from .errors import AdoptError
         from .mesh_role import ClaimConflict, Fenced, TookOver
 
+        role = self.mesh.role
+        if role.took_over_wall_s is not None and role.first_beacon_wall_s is None \
+                and self.core.stats["beacons"] > role.beacons_at_takeover:
+            role.first_beacon_wall_s = self.wall()  # the takeover is on the air
+
         for payload in self.mesh.adopted_paths():
             try:
                 self._execute(adopt_path(self.core, payload))
@@ -566,7 +571,7 @@ class GcsService:
             if isinstance(ev, TookOver):
                 words.warning("took over from GCS %r (its token went): term %d, network(s) %s",
                               ev.primary, ev.term, ", ".join(map(str, ev.networks)))
-                self.mesh.role.took_over_wall_s = self.wall()
+                role.took_over_wall_s, role.beacons_at_takeover = self.wall(), self.core.stats["beacons"]
                 self._execute(take_over(self.core, now_s))
                 if self.bus is not None:  # now this GCS speaks for the fleet: tokens and latest values
                     for vid in self.core.vessels:

@@ -229,7 +229,8 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     summary = json.loads((tmp_path / "bravo.json").read_text())
     mesh = summary["mesh"]
     assert mesh["role"] == "primary" and mesh["term"] == 2 and mesh["takeovers"] == 1
-    print(f"\ntakeover {mesh['took_over_wall_s'] - killed_at:+.3f} s after the kill -9 of the primary")
+    print(f"\ntakeover {mesh['took_over_wall_s'] - killed_at:+.3f} s, the standby's first beacon "
+          f"{mesh['first_beacon_wall_s'] - killed_at:+.3f} s after the kill -9 of the primary")
     vessels = {v["vessel"]: v for v in summary["vessels"]}
     assert sorted(vessels) == [1, 2]  # the same vessel ids as under the primary
     for vid, v in vessels.items():
