@@ -30,7 +30,6 @@ from .config import GcsConfig
 from .errors import CommandFailed, NotOwner, StoreError
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .linkplan import price_batches
-from .mavlink_out import MavlinkOut, PeerAdmitted, PeerEvicted, PeerTable
 from .tlog import TlogWriter
 from .link.transports import Link, UdpLink, is_datagram, open_link
 from .vessel_id import split, vessel_id
@@ -42,7 +41,6 @@ log = logging.getLogger("oceano.gcs")
 words = logging.getLogger("oceano.gcs.events")
 
 TICK_S = 0.01
-MAVLINK_OUT_PERIOD_S = 0.5
 SUMMARY_PERIOD_S = 30.0  # GCS seconds between the fleet summaries
 FINISHED_CHECK_S = 1.0  # GCS seconds between looks for missions that have finished
 
@@ -141,10 +139,7 @@ class GcsService:
         self._store_logged: set[str] = set()
         self._last_store = 0.0
         self._last_estimates = 0.0
-        self._mav_out_link: UdpLink | None = None
-        self._mav_out = MavlinkOut()
-        self._mav_out_peers = PeerTable()  # whom a udpin MAVLink out answers
-        self._last_mav_out = 0.0
+        self._proxies: list = []  # the MAVLink vehicle proxy's endpoints (gcs.proxy.ProxyEndpoint)
         self._assigned: set[int] = set()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._flush_scheduled = False
@@ -181,11 +176,17 @@ class GcsService:
             self.core.add_link(name, datagram=is_datagram(link), network=lc.network,
                                accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
-        if self.config.mavlink_out_url:
-            link = await open_link(self.config.mavlink_out_url, self._on_mav_out_data)
-            assert isinstance(link, UdpLink)
-            self._mav_out_link = link
-            log.info("MAVLink out: %s", self.config.mavlink_out_url)
+        for out in self.config.mavlink_outs:
+            from .proxy import CoreFleet, ProxyCore, ProxySigning
+            from .proxy.shell import ProxyEndpoint
+
+            fleet = CoreFleet(self.core, self._execute, network=out.network)
+            key = self.core.keys.encoder_key  # the fleet key: clients sign with it too (QGC, MAVProxy)
+            signing = None if key is None else ProxySigning(key, out.read_only_unsigned, self.wall)
+            # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
+            self._proxies.append(await ProxyEndpoint(out.url, ProxyCore(fleet, signing=signing), self.clock,
+                                                     peer_clock=lambda: self.clock() / self.time_scale).open())
+            log.info("MAVLink out (vehicle proxy): %s, network %d", out.url, out.network)
         if self.bus is not None:
             from .bus import asyncio_handler
 
@@ -280,15 +281,14 @@ class GcsService:
             return
         self._execute(actions)
 
-    def _on_mav_out_data(self, data: bytes, addr: Any) -> None:
-        if not isinstance(addr, tuple):
-            return
-        for ev in self._mav_out_peers.receive(addr[:2], data, self.clock()):
-            if isinstance(ev, PeerAdmitted):
-                log.info("MAVLink out: answering %s:%d", *ev.peer)
-            elif isinstance(ev, PeerEvicted):
-                log.info("MAVLink out: %s:%d evicted (silent %.1f s) for a newcomer", *ev.peer, ev.silent_s)
-            # refused senders are counted only (PeerTable.stats): a flood must not flood the log
+    @property
+    def _mav_out_peers(self):
+        """Whom the first udpin MAVLink out answers (:class:`gcs.mavlink_out.PeerTable`)."""
+        return self._proxies[0].peers if self._proxies else None
+
+    def proxy_address(self, i: int = 0) -> tuple[str, int]:
+        """Where MAVLink-out endpoint ``i`` listens (or sends from)."""
+        return self._proxies[i].local_address
 
     # ------------------------------------------------------------------ actions
     def _execute(self, actions) -> None:
@@ -300,6 +300,8 @@ class GcsService:
                 link = self.links.get(a.link)
                 if link is not None:
                     link.send(a.data, a.addr)
+                    if self._tlog is not None:  # both directions, as MAVProxy's tlogs
+                        self._tlog.write_frames(self.wall(), a.data)
             elif isinstance(a, Publish):
                 self._publish(a)
             elif isinstance(a, Alive):
@@ -410,8 +412,8 @@ class GcsService:
                      "commands": self.stats.commands, "command_errors": self.stats.command_errors,
                      "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults)}
         out.update(self.output_status())
-        if self._mav_out_link is not None:
-            out["mavlink_out"] = {"peers": len(self._mav_out_peers.peers), **vars(self._mav_out_peers.stats)}
+        if self._proxies:
+            out["mavlink_out"] = [p.status() for p in self._proxies]
         if self.bus is not None:
             out["bus"] = vars(self.bus.stats())
         return out
@@ -431,8 +433,8 @@ class GcsService:
             parts.append(f"Zenoh {z.mode} of {', '.join(z.connect)}, fleet {self.config.fleet}")
         else:
             parts.append(f"Zenoh {z.mode} on {', '.join(z.listen)}, fleet {self.config.fleet}")
-        out = self.config.mavlink_out_url
-        parts.append(f"MAVLink out {out}" if out else "no MAVLink out")
+        outs = [o.url + (f" (network {o.network})" if o.network else "") for o in self.config.mavlink_outs]
+        parts.append(f"MAVLink out {', '.join(outs)}" if outs else "no MAVLink out")
         if self.mesh is not None:
             r = self.mesh.role
             nets = ", ".join(map(str, sorted(r.networks)))
@@ -479,28 +481,8 @@ class GcsService:
     def _mavlink_out(self, now_s: float) -> None:
         if self._standing_by:
             return  # the primary's MAVLink out speaks for the fleet until a takeover
-        if self._mav_out_link is None or now_s - self._last_mav_out < MAVLINK_OUT_PERIOD_S:
-            return
-        self._last_mav_out = now_s
-        if self._mav_out_link.url.scheme == "udpin":
-            for ev in self._mav_out_peers.expire(now_s):
-                log.info("MAVLink out: %s:%d forgotten (silent %.1f s)", *ev.peer, ev.silent_s)
-            peers: list = self._mav_out_peers.peers
-            if not peers:
-                return
-        else:
-            peers = [None]
-        boot_ms = int((now_s - self._boot) * 1000)
-        frames = []
-        for v in self.core.vessels.values():
-            if v.network != 0:
-                continue  # one MAVLink system id space: network 0's vessels (the others are on Zenoh)
-            frames.append(self._mav_out.heartbeat(v.sysid, v.mode, v.armed, self.core.is_lost(v.vid)))
-            if v.fused is not None:
-                frames += self._mav_out.position(self.core.state_payload(v), boot_ms)
-        for f in frames:
-            for peer in peers:
-                self._mav_out_link.send(f, peer)
+        for proxy in self._proxies:
+            proxy.tick(now_s)
 
     async def run(self, stop: asyncio.Event) -> ServiceStats:
         self._loop = asyncio.get_running_loop()
@@ -621,9 +603,9 @@ class GcsService:
         for link in self.links.values():
             link.close()
         self.links.clear()
-        if self._mav_out_link is not None:
-            self._mav_out_link.close()
-            self._mav_out_link = None
+        for proxy in self._proxies:
+            proxy.close()
+        self._proxies.clear()
         if self._tlog is not None:
             self._tlog.close()
         if self._states_out is not None:
