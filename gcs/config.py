@@ -36,6 +36,10 @@ Example ``gcs.toml``::
     network = 0                            # whose vessels it shows (one endpoint per network)
     read_only_unsigned = false             # with signing_key: unsigned clients may still read
 
+    [mesh]                                 # several GCS processes on one Zenoh mesh
+    name = "mothership"                    # this GCS's name on the bus (default gcs-<host>-<pid>)
+    # standby_for = "shore"                # listen only; take shore's networks over when it goes
+
     [radio]
     baud = 9600
     rate_hz = 5.0
@@ -176,6 +180,16 @@ class ZenohConfig(_Table):
     gcs_users: tuple[str, ...] = ("oceano-gcs",)
 
 
+class MeshConfig(_Table):
+    """This GCS among others on one Zenoh mesh (:mod:`gcs.bus.mesh`, :mod:`gcs.mesh_role`)."""
+
+    #: Its name on the bus (``oceano/<fleet>/gcs/<name>``); None: ``gcs-<host>-<pid>``.
+    name: str | None = None
+    #: The name of the GCS this one stands by for: it listens only, and takes over that GCS's
+    #: networks when its liveliness token goes.
+    standby_for: str | None = None
+
+
 class MavlinkOutConfig(_Table):
     """The MAVLink vehicle proxy's endpoint (gcs.proxy): the vessels of one network, by system id."""
 
@@ -268,6 +282,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     limits: CommandLimits = CommandLimits()
     missions: tuple[MissionConfig, ...] = msgspec.field(default=(), name="mission")
     survey: SurveyConfig = SurveyConfig()
+    mesh: MeshConfig = MeshConfig()
     source: str = "<defaults>"
 
     @property

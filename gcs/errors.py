@@ -18,6 +18,7 @@ Each class is also the built-in it resembles, so a caller may catch either::
     │   └── StandardTimeout(TimeoutError)
     ├── DemoError(RuntimeError)          a demo process failed to start or died
     ├── SurveyError(ValueError)          a fleet survey that cannot be planned or restored
+    ├── AdoptError(ValueError)           a path from the bus a standby cannot take as a mission
     └── BusError                         the Zenoh side
         ├── BusConfigError(ValueError)
         ├── BusOpenError(ConnectionError)
@@ -27,7 +28,9 @@ Each class is also the built-in it resembles, so a caller may catch either::
         ├── CommandTimeout(TimeoutError)
         ├── CommandPayloadError(ValueError)
         │   └── CommandRefused           over a size or depth bound, refused unparsed
-        └── CommandReplyError(ValueError)
+        ├── CommandReplyError(ValueError)
+        ├── NetworkClaimed(RuntimeError)  another GCS already owns a network this one would serve
+        └── NotOwner(ValueError)          a command for a vessel that another GCS owns
 
 A message names the field, the value and what is allowed (or the file, table and row).
 """
@@ -108,6 +111,10 @@ class SurveyError(GcsError, ValueError):
     """A fleet survey that cannot be planned, reallocated or restored from its record."""
 
 
+class AdoptError(GcsError, ValueError):
+    """A path payload from the bus that a standby GCS cannot take as a vessel's mission (``gcs.core.adopt``)."""
+
+
 class BusError(GcsError):
     """Root of the errors raised by the Zenoh side of the GCS."""
 
@@ -146,3 +153,11 @@ class CommandRefused(CommandPayloadError):
 
 class CommandReplyError(BusError, ValueError):
     """A reply to an operator command is not the expected JSON envelope."""
+
+
+class NetworkClaimed(BusError, RuntimeError):
+    """A network this GCS would serve is already owned by another GCS on the bus (``gcs.bus.mesh``)."""
+
+
+class NotOwner(BusError, ValueError):
+    """A command for a vessel of a network another GCS owns: it names that GCS."""

@@ -27,7 +27,7 @@ from typing import Any
 
 from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
-from .errors import CommandFailed, StoreError
+from .errors import CommandFailed, NotOwner, StoreError
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .core.downlink import plan_summary
 from .linkplan import price_batches
@@ -106,8 +106,10 @@ class GcsService:
 
     def __init__(self, config: GcsConfig, bus: Any = None, clock: Callable[[], float] = time.monotonic,
                  wall: Callable[[], float] = time.time, time_scale: float = 1.0,
-                 summary_period_s: float = SUMMARY_PERIOD_S) -> None:
+                 summary_period_s: float = SUMMARY_PERIOD_S, mesh: Any = None) -> None:
         self.config = config
+        #: This GCS's role among others on the mesh (a :class:`gcs.mesh_role.MeshShell`), or None.
+        self.mesh = mesh
         self.time_scale = time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
         key = None
         if config.signing_key:
@@ -118,6 +120,8 @@ class GcsService:
         # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
         self.core = GcsCore(core_config(config), signing_key=key, vessel_keys=vessel_keys, wall=wall)
         self.bus = bus
+        if mesh is not None:
+            self.core.transmitter.fenced = mesh.role.fenced  # the transmit gate is the role's
         self.clock = clock
         self.wall = wall
         self.stats = ServiceStats()
@@ -143,6 +147,7 @@ class GcsService:
         self._boot = clock()
         self._summary_period_s = summary_period_s
         self._summary = _Tally(clock(), 0, 0, 0)
+        self._next_listen_s = -1.0
         self._next_finished_check = 0.0
         self._finished_said: set[tuple[int, int]] = set()  # (vessel, path id) whose end was said
         self.ready = asyncio.Event()
@@ -155,6 +160,9 @@ class GcsService:
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
+        if self.mesh is not None:
+            for note in self.mesh.open():  # a network another GCS owns: NetworkClaimed, before any link opens
+                words.warning("%s", note)
         if self._store is not None:
             records = self._store.load()
             # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside file.
@@ -188,7 +196,8 @@ class GcsService:
             from .bus import asyncio_handler
 
             # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
-            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command))
+            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command),
+                                    gcs_name=self.mesh.name if self.mesh is not None else None)
 
     def _open_standard(self, name: str, url: str, network: int) -> None:
         from .standard import StandardLink, VesselIO, transfer_timeout_s
@@ -304,7 +313,7 @@ class GcsService:
                 self._publish(a)
             elif isinstance(a, Alive):
                 news.add(a.vid)
-                if self.bus is not None:
+                if self.bus is not None and not self._standing_by:
                     (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.vid)
             elif isinstance(a, Drive):
                 from .standard import StandardOp
@@ -346,14 +355,14 @@ class GcsService:
 
     def _publish(self, a: Publish) -> None:
         self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1
-        if a.what == "state" and a.vid not in self._assigned:
+        if a.what == "state" and a.vid not in self._assigned and not self._standing_by:
             self._assign_configured(a.vid)  # once the vessel's position is known: plan from there
         if a.what == "state":
             a.payload["wall_s"] = round(self.wall(), 6)  # when it was published (Unix s, to 1 µs)
         if a.what in ("state", "path") and self._states_out is not None:
             self._states_out.write(json.dumps(a.payload, separators=(",", ":")) + "\n")
-        if self.bus is None:
-            return
+        if self.bus is None or self._standing_by:
+            return  # a standby says nothing of vessels on the bus: the primary does
         try:
             self.bus.put(a.vid, a.what, a.payload)
         except Exception as exc:  # a bus failure never stops fusion
@@ -379,6 +388,12 @@ class GcsService:
     def command(self, request: dict) -> dict:
         """Run an operator command on the loop's thread; returns the result (raises CommandError)."""
         self.stats.commands += 1
+        if self.mesh is not None:
+            try:
+                self.mesh.role.check_command(request)
+            except NotOwner:  # another GCS serves that vessel (counted by the role too)
+                self.stats.command_errors += 1
+                raise
         try:
             result, actions = self.core.command(request, self.clock())
         except CommandError:
@@ -392,6 +407,10 @@ class GcsService:
         self._execute(actions)
         if result.get("stats") is not None and isinstance(result.get("vessels"), list):
             result["service"] = self.service_status()  # a status: the service's counters too
+            if self.mesh is not None:
+                result["mesh"] = self.mesh.role.describe()
+                for v in result["vessels"]:
+                    v["gcs"] = self.mesh.role.owner_of(v.get("network", 0))
         return result
 
     def service_status(self) -> dict:
@@ -423,6 +442,11 @@ class GcsService:
             parts.append(f"Zenoh {z.mode} on {', '.join(z.listen)}, fleet {self.config.fleet}")
         outs = [o.url + (f" (network {o.network})" if o.network else "") for o in self.config.mavlink_outs]
         parts.append(f"MAVLink out {', '.join(outs)}" if outs else "no MAVLink out")
+        if self.mesh is not None:
+            r = self.mesh.role
+            nets = ", ".join(map(str, sorted(r.networks)))
+            parts.append(f"GCS {r.name!r} standing by for {r.standby_for!r} (network {nets}, listening only)"
+                         if r.standby else f"GCS {r.name!r} owning network {nets} (term {r.term})")
         return "GCS up: " + "; ".join(parts)
 
     def _finished_paths(self) -> set[tuple[int, int]]:
@@ -462,6 +486,8 @@ class GcsService:
 
     # --------------------------------------------------------------------- loop
     def _mavlink_out(self, now_s: float) -> None:
+        if self._standing_by:
+            return  # the primary's MAVLink out speaks for the fleet until a takeover
         for proxy in self._proxies:
             proxy.tick(now_s)
 
@@ -485,8 +511,9 @@ class GcsService:
                 for where, step in (("tick", lambda: self._execute(self.core.tick(now))),
                                     ("mavlink_out", lambda: self._mavlink_out(now)),
                                     ("persist", lambda: self._persist(now)),
-                                    ("survey", lambda: self.survey.tick(now)),
-                                    ("words", lambda: self._say(now))):
+                                    ("survey", lambda: None if self._standing_by else self.survey.tick(now)),  # the owner shares
+                                    ("words", lambda: self._say(now)),
+                                    ("mesh", lambda: self._mesh_step(now))):
                     try:
                         step()
                     except Exception as exc:
@@ -498,6 +525,56 @@ class GcsService:
         finally:
             self.close()
         return self.stats
+
+    @property
+    def _standing_by(self) -> bool:
+        """A standby, or a GCS fenced off all its networks: it says nothing of vessels on the bus."""
+        return self.mesh is not None and self.mesh.role.listening
+
+    def _mesh_step(self, now_s: float) -> None:
+        """The others' news on the mesh: a takeover, a fence, a conflict; a standby's adopted paths."""
+        if self.mesh is None:
+            return
+        if now_s >= self._next_listen_s:
+            # "this radio listens here": a relay (gcs.sitl.relay) learns the GCS sides it forwards
+            # the boats' frames to from what they send, and a standby sends nothing else
+            self._next_listen_s = now_s + 1.0
+            for link in self.links.values():
+                if isinstance(link, UdpLink) and link.url.scheme == "udpout":
+                    link.send(b"")
+        from .core.adopt import adopt_path, take_over
+        from .errors import AdoptError
+        from .mesh_role import ClaimConflict, Fenced, TookOver
+
+        role = self.mesh.role
+        if role.took_over_wall_s is not None and role.first_beacon_wall_s is None \
+                and self.core.stats["beacons"] > role.beacons_at_takeover:
+            role.first_beacon_wall_s = self.wall()  # the takeover is on the air
+
+        for payload in self.mesh.adopted_paths():
+            try:
+                self._execute(adopt_path(self.core, payload))
+            except AdoptError as exc:  # counted; a path change is rare enough to be said each time
+                self.mesh.role.stats["paths_refused"] += 1
+                log.warning("standby: %s", exc)
+        for ev in self.mesh.poll():
+            if isinstance(ev, TookOver):
+                words.warning("took over from GCS %r (its token went): term %d, network(s) %s",
+                              ev.primary, ev.term, ", ".join(map(str, ev.networks)))
+                role.took_over_wall_s, role.beacons_at_takeover = self.wall(), self.core.stats["beacons"]
+                self._execute(take_over(self.core, now_s))
+                if self.bus is not None:  # now this GCS speaks for the fleet: tokens and latest values
+                    for vid in self.core.vessels:
+                        if not self.core.is_lost(vid):
+                            self.bus.declare_alive(vid)
+                    for p in self.core.latest():
+                        self._publish(p)
+            elif isinstance(ev, Fenced):
+                log.error("GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting there",
+                          ev.claim.name, ev.claim.network, ev.claim.term, self.mesh.role.term)
+            elif isinstance(ev, ClaimConflict):
+                log.error("GCS %r also claims network %d (term %d); this GCS (term %d) keeps it",
+                          ev.claim.name, ev.claim.network, ev.claim.term, self.mesh.role.term)
 
     def _persist(self, now_s: float, force: bool = False) -> None:
         """Write what changed (missions, progress) at once, estimates about once a second."""
@@ -519,6 +596,8 @@ class GcsService:
                     log.error("%s; retrying every second", exc)
 
     def close(self) -> None:
+        if self.mesh is not None:
+            self.mesh.close()
         for task in self._standard_tasks:
             task.cancel()
         self._standard_tasks.clear()
@@ -550,5 +629,6 @@ class GcsService:
     def summary(self) -> dict:
         now = self.clock()
         return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
+                "mesh": self.mesh.role.describe() if self.mesh is not None else None,
                 "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
                 "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()}}
