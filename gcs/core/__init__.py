@@ -10,7 +10,8 @@ simulator harness and the tests use.
 
 from .channel import REPLAN_MIN_INTERVAL_S, Channel
 from .commands import CommandError
-from .core import LOST_CYCLES, GcsCore
+from .core import GcsCore
+from .replan import LOST_CYCLES
 from .transmit import MIN_FRAME_BYTES
 from .mission import MissionSettings, MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel

@@ -20,9 +20,10 @@ the payloads; their samples come in through :meth:`GcsCore.ingest_samples` rathe
 frames, their link traffic is reserved as contention airtime in the plan, the uplink sends
 them nothing (no origin, link plan or windows: they know no oceano dialect), and their
 commands and mission windows leave the core as :class:`Drive` actions and a
-:class:`gcs.standard.StandardMission` that the MAVSDK shell carries out. Over 600 lines as
-one responsibility: routing each input (a frame, a registry event, a timer, a command) to the
-part it concerns, and keeping the tables of vessels and channels those parts share.
+:class:`gcs.standard.StandardMission` that the MAVSDK shell carries out. One responsibility:
+routing each input (a frame, a registry event, a timer, a command) to the part it concerns, and
+keeping the tables of vessels and channels those parts share; the channel plans are
+:mod:`gcs.core.replan`'s, the operator verbs :mod:`gcs.core.verbs`'s.
 """
 
 from __future__ import annotations
@@ -30,42 +31,39 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import replace
 
 import numpy as np
 
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.errors import DialectError
-from dialect.modes import RoverMode, mode_name
+from dialect.modes import RoverMode
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
 from planner import VehicleLimits, load_mission, plan_path
 from planner.errors import PlannerError
 
 from ..fusion import FusedState, Fusion, report_interval_s
-from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
+from ..linkplan import ChannelPlan
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
 from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
-from . import downlink, durability, paths
+from . import downlink, durability, paths, verbs
 from .channel import Channel
 from .keys import FleetKeys
 from .commands import CommandError, validate
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
+from .replan import Replanning
 from .transmit import JoinSettings, Transmitter
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
-#: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
-#: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
-LOST_CYCLES = 2.5
 #: A vessel heard for the first time is not declared lost for this many cycles while it waits for its slot.
 JOIN_GRACE_CYCLES = 10
 
 
-class GcsCore:
+class GcsCore(Replanning):
     """Sans-IO GCS: see the module docstring."""
 
     def __init__(self, config: CoreConfig = CoreConfig(), fusion: Fusion | None = None,
@@ -182,41 +180,6 @@ class GcsCore:
             return actions
         pending, self._pending = self._pending, {}
         return actions + self._fuse(pending)
-
-    def _due_replans(self, now_s: float | None = None) -> list[Action]:
-        """Replan the networks that asked for it, each at most every :data:`REPLAN_MIN_INTERVAL_S`.
-
-        A plan goes out in its network's next cycle, so planning more often than a few times a
-        cycle changes nothing on the air; a fleet found at once (a thousand vessels within a
-        second) then costs a few replans, not one per vessel. ``now_s`` None (a flush): the time
-        of the request.
-        """
-        actions: list[Action] = []
-        for network, ch in list(self.channels.items()):
-            t = ch.replan_time(now_s)
-            if t is not None:
-                actions += self._replan_pending(t, network)
-        return actions
-
-    def _replan_pending(self, now_s: float, network: int) -> list[Action]:
-        self.channel(network).replan_taken(now_s)
-        return self._replan(now_s, network)
-
-    @property
-    def standard_rates_hz(self) -> tuple[tuple[str, float], ...]:
-        from dialect.budget import REDUCED_STREAM_HZ
-
-        return self.config.standard_rates_hz or REDUCED_STREAM_HZ
-
-    @property
-    def standard_bytes_per_s(self) -> float:
-        """Stream traffic one standard vessel puts on the channel (B/s)."""
-        if self.config.standard_bytes_per_s is None:
-            from dialect.budget import LinkParams, standard_boat
-
-            self.config = replace(self.config, standard_bytes_per_s=standard_boat(
-                LinkParams(baud=self.config.baud), self.standard_rates_hz).bytes_per_boat_s)
-        return self.config.standard_bytes_per_s
 
     def ingest_samples(self, sysid: int, samples: list[dm.VesselSample], now_s: float, kind: str = "standard",
                        link: str = "mavsdk", heartbeat: dict | None = None, network: int = 0) -> list[Action]:
@@ -447,65 +410,6 @@ class GcsCore:
     def _queue_plan(self, v: Vessel) -> None:
         self.transmitter.queue_plan(v, self.channel(v.network).plan)
 
-    def _traffic(self, now_s: float, network: int | None = None) -> dict[int, list[VesselTraffic]]:
-        """Per network (or of one), the vessels that hold a slot: those heard within
-        ``release_slot_after_s``."""
-        keep = self.config.release_slot_after_s
-        out: dict[int, list[VesselTraffic]] = {}
-        records = self.registry.vessels
-        vids = records if network is None else self.channel(network).members
-        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep):
-            net, sysid = divmod(vid, STRIDE)
-            v = self.vessels.get(vid)
-            if v is not None and not v.oceano:
-                out.setdefault(net, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
-            else:
-                out.setdefault(net, []).append(VesselTraffic(sysid))
-        return out
-
-    def _traffic_key(self, now_s: float, network: int) -> tuple:
-        return tuple((t.sysid, t.kind) for t in self._traffic(now_s, network).get(network, []))
-
-    def _network_signs(self, network: int, active: list[VesselTraffic]) -> bool:
-        """One slot length for every vessel of the network: signed if any of them signs."""
-        return any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
-                                                       for t in active if t.kind == "oceano"))
-
-    def _plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
-        """The plan of ``network`` for these vessels at the configured rate (raises LinkPlanError)."""
-        c = self.config
-        return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
-                            uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
-                            plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
-                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
-                            join_minislot_s=c.join_minislot_s)
-
-    def _replan(self, now_s: float, network: int) -> list[Action]:
-        active = self._traffic(now_s, network).get(network, [])
-        ch = self.channel(network)
-        plan_id = ch.next_plan_id(tuple((t.sysid, t.kind) for t in active))
-        where = f" on network {network}" if network else ""
-        try:
-            plan = self._plan_for(active, network, plan_id)
-        except LinkPlanError as exc:
-            return [Notice("error", f"{exc}{where}")]
-        ch.install(plan, now_s)
-        # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
-        self.registry.lost_after_s = max(self.config.lost_after_s,
-                                         LOST_CYCLES * max(p.cycle_s for p in self.plans.values()))
-        for slot in plan.slots:
-            v = self.vessels[network * STRIDE + slot.sysid]
-            if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
-                v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
-            else:
-                self._queue_plan(v)
-        std = len(active) - len(plan.slots)
-        return [Notice("info", f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
-                               + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
-                               + f", {plan.rate_hz:g} Hz, "
-                               f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
-                               + (f" ({'; '.join(plan.notes)})" if plan.notes else ""))]
-
     # --------------------------------------------------------------------- tick
     def tick(self, now_s: float) -> list[Action]:
         """Timers: lost vessels, each network's cycle (beacon and uplink), link statistics."""
@@ -663,10 +567,13 @@ class GcsCore:
         self.stats["commands"] += 1
         try:
             verb, args = validate(request)
-            handler = self.verb_handlers.get(verb.name) or getattr(self, f"_cmd_{verb.name}", None)
-            if handler is None:
+            handler = self.verb_handlers.get(verb.name)
+            if handler is not None:
+                return handler(args, now_s)
+            served = verbs.HANDLERS.get(verb.name)
+            if served is None:
                 raise CommandError(f"{verb.name}: not served by this GCS", verb.name, "verb")
-            return handler(args, now_s)
+            return served(self, args, now_s)
         except CommandError:
             self.stats["command_errors"] += 1
             raise
@@ -682,88 +589,6 @@ class GcsCore:
         return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,
                 "stats": dict(self.stats), "refused": dict(self.refused), "links": parsers,
                 "lost_after_s": self.registry.lost_after_s}
-
-    def _cmd_status(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        return self.status(now_s, args.get("vessel")), []
-
-    def _cmd_assign(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        vid = args["vessel"]
-        if "mission" in args:
-            actions = self.assign_mission_file(vid, args["mission"], args.get("offset_m", (0.0, 0.0)))
-        else:
-            actions = self.assign_path(vid, np.asarray(args["waypoints"], dtype=float),
-                                       closed=args.get("closed", False))
-        if args.get("start"):
-            actions = list(actions) + self.start(vid)
-        v = self.vessels[vid]
-        return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
-
-    def _cmd_start(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        vid = args["vessel"]
-        actions = self.start(vid)
-        return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": ["arm", "mode AUTO"]}, actions
-
-    def _cmd_hold(self, args: dict, now_s: float, mode: int = MODE_HOLD) -> tuple[dict, list[Action]]:
-        vid = args["vessel"]
-        actions = self.set_mode(vid, mode)
-        return {"vessel": vid, "sysid": self.vessels[vid].sysid, "queued": [f"mode {mode_name(mode)}"]}, actions
-
-    def _cmd_resume(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        return self._cmd_hold(args, now_s, MODE_AUTO)
-
-    def _cmd_arm(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        vid, armed = args["vessel"], args["armed"]
-        v = self._vessel(vid)
-        if not v.oceano:
-            return {"vessel": vid, "queued": ["arm" if armed else "disarm"]}, [Drive(vid, "arm" if armed else "disarm")]
-        assert v.commands is not None
-        v.commands.submit(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1 if armed else 0)
-        return {"vessel": vid, "sysid": v.sysid, "queued": ["arm" if armed else "disarm"]}, []
-
-    def _cmd_mode(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        return self._cmd_hold(args, now_s, int(RoverMode[args["mode"]]))
-
-    def _cmd_goto(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        vid = args["vessel"]
-        actions = self.assign_path(vid, np.asarray([args["point"]], dtype=float)) + self.set_mode(vid, MODE_AUTO)
-        v = self.vessels[vid]
-        return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
-
-    def _cmd_set_rates(self, args: dict, now_s: float) -> tuple[dict, list[Action]]:
-        rate = args.get("rate_hz", self.config.rate_hz)
-        cycle = args.get("cycle_s", self.config.cycle_s)
-        if round(rate * cycle) > 255:
-            raise CommandError(f"set_rates: rate_hz={rate:g} x cycle_s={cycle:g} = {rate * cycle:g} samples a batch; "
-                               "a batch holds at most 255", "set_rates", "rate_hz")
-        before = self.config
-        self.config = replace(before, rate_hz=float(rate), cycle_s=float(cycle))
-        try:
-            plans = self._trial_plans(now_s)
-        except CommandError:
-            self.config = before  # a refused command changes nothing
-            raise
-        actions: list[Action] = []
-        for network in plans:
-            actions += self._replan(now_s, network)
-        plan = self.plans.get(0) or next(iter(self.plans.values()), None)
-        return {"rate_hz": plan.rate_hz if plan else rate, "cycle_s": plan.cycle_s if plan else cycle,
-                "plan_id": plan.plan_id if plan else None,
-                "plan_ids": {str(n): p.plan_id for n, p in sorted(self.plans.items())}}, actions
-
-    def _trial_plans(self, now_s: float) -> list[int]:
-        """The networks a new rate would replan; raises CommandError when one of them cannot be
-        planned, or its link plan could not be sent (the wire's ranges)."""
-        networks = sorted({0} | set(self.plans) | set(self._traffic(now_s)))
-        for network in networks:
-            try:
-                plan = self._plan_for(self._traffic(now_s, network).get(network, []), network, plan_id=1)
-                for slot in plan.slots:
-                    plan.message_for(slot.sysid).to_mavlink()
-            except (LinkPlanError, DialectError) as exc:
-                where = f" on network {network}" if network else ""
-                raise CommandError(f"set_rates: rate_hz={self.config.rate_hz:g}, cycle_s={self.config.cycle_s:g}"
-                                   f"{where}: {exc}", "set_rates", "rate_hz") from None
-        return networks
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict:
         """One vessel's entry in :meth:`status`."""

@@ -284,9 +284,12 @@ class SurveyBook:
 
     @property
     def complete(self) -> bool:
-        """Every line done, or nothing a boat can reach left to sail (holidays inside the margin
-        kept from the shore and exclusion zones stay holidays, in the report)."""
-        return all(ln.state == "done" for ln in self.book.values()) or self.remaining() is None
+        """Every line done, or no line being sailed and nothing a boat can reach left to sail
+        (holidays inside the margin kept from the shore and exclusion zones stay holidays, in the
+        report; the unsailed end of a line its owner is still on is no holiday yet)."""
+        if all(ln.state == "done" for ln in self.book.values()):
+            return True
+        return not any(ln.state == "running" for ln in self.book.values()) and self.remaining() is None
 
     def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
         """Uncovered parts of the area larger than ``min_m2``."""

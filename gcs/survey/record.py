@@ -49,6 +49,8 @@ def to_record(book: SurveyBook) -> dict:
                    book.book[lid].vessel, book.book[lid].order] for i, lid in enumerate(book.lines.ids)],
         "boats": sorted(book.boats),
         "tracks": {str(v): np.round(np.asarray(t, float), 2).ravel().tolist() for v, t in book.tracks.items()},
+        # each boat's last fused position: a line its owner is still on stays running across a restart
+        "positions": {str(v): [round(x, 2), round(y, 2)] for v, (x, y) in book.position.items()},
         "reallocations": book.reallocations,
     }
 
@@ -129,6 +131,15 @@ def from_record(doc: Any) -> SurveyBook:
         if not np.isfinite(arr).all():
             raise _fail(sid, f"tracks[{key!r}]: not finite")
         book.tracks[int(key)] = [tuple(p) for p in arr.tolist()]
+    positions = doc.get("positions", {})
+    if not isinstance(positions, dict) or len(positions) > len(book.tracks) + len(book.boats):
+        raise _fail(sid, "positions: expected an object vessel id -> [x, y], one per boat")
+    for key, xy in positions.items():
+        if not (isinstance(key, str) and key.isdigit() and isinstance(xy, list) and len(xy) == 2
+                and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                        and abs(c) < 1e6 for c in xy)):
+            raise _fail(sid, f"positions[{key!r}]: expected [x, y], finite metres")
+        book.position[int(key)] = (float(xy[0]), float(xy[1]))
     book.reallocations = int(_number(doc, "reallocations", sid, 0, 1e9)) if "reallocations" in doc else 0
     book.update()  # the footprint and every line's state, from the tracks
     return book

@@ -3,6 +3,8 @@ re-sails what is done, the durable record checked on the way back, the verb's va
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from shapely.geometry import box
@@ -85,6 +87,24 @@ def test_record_round_trip_resumes_the_states_and_refuses_a_bad_record():
                             (lines_payload(book), "oceano.survey.lines/1"),
                             (coverage_payload(book), "oceano.survey.coverage/1")):
         assert payload["schema"] == schema and len(__import__("json").dumps(payload)) < 4_000
+
+
+def test_a_line_its_owner_is_still_on_stays_running_across_a_restart_and_the_survey_is_not_complete():
+    book = _book()
+    book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
+    for i, lid in enumerate(book.lines.ids):  # every line sailed whole but the first, sailed to 10 m short
+        a, b = book.lines.xy_m[i]
+        u = (b - a) / np.hypot(*(b - a))
+        _sail(book, 1 if i == 0 else 2, a - 15 * u, (b - 10.0 * u) if i == 0 else (b + 15 * u))
+    _sail(book, 2, book.lines.xy_m[-1][1] + 15 * u, book.lines.xy_m[-1][1] + 60 * u)  # boat 2 leaves
+    book.update()
+    first = book.book[book.lines.ids[0]]
+    assert first.state == "running" and not book.complete  # 10 m unsailed: no holiday yet, boat 1 on it
+    back = from_record(json.loads(json.dumps(to_record(book))))
+    assert back.book[book.lines.ids[0]].state == "running" and not back.complete
+    broken = dict(to_record(book), positions={"1": [0.0, float("nan")]})
+    with pytest.raises(SurveyError, match="positions"):
+        from_record(json.loads(json.dumps(broken).replace("NaN", "1e400")))
 
 
 def test_the_survey_verb_is_validated_before_anything_runs():

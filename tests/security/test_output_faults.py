@@ -74,7 +74,8 @@ def test_fusion_goes_on_while_every_tlog_write_fails(tmp_path: Path) -> None:
     # Every sample was fused and published, though not one frame reached the tlog.
     assert service.core.stats["samples"] == seen["sent"] == 120
     assert service.stats.published["state"] == 120
-    assert tlog["records"] == 0 and tlog["frames_dropped"] == service.stats.datagrams >= 24
+    # every frame handled, received and sent (the beacons), is counted as dropped
+    assert tlog["records"] == 0 and tlog["frames_dropped"] >= service.stats.datagrams >= 24
     # 2.4 s of failing writes: the first at once, then reopened and retried after 1 s and 2 s.
     assert tlog["errors"]["ENOSPC"] >= 2 == tlog["reopens"] + 1 and tlog["writing"] is False
     assert seen["mid_errors"] >= 2
@@ -190,7 +191,7 @@ def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path:
     s = json.loads(summary.read_text())
     assert published(1) == sent == 100  # every sample of the boat fused and published
     assert s["stats"]["published"]["state"] == s["core"]["samples"] >= 100
-    assert s["tlog"]["records"] == 0 and s["tlog"]["frames_dropped"] == s["stats"]["datagrams"] >= 21
+    assert s["tlog"]["records"] == 0 and s["tlog"]["frames_dropped"] >= s["stats"]["datagrams"] >= 21
     assert s["tlog"]["errors"]["ENOSPC"] >= 2
     assert err.count("No space left on device") == 1  # logged once, not once per frame
 

@@ -1,0 +1,120 @@
+"""The core's channel plans: which vessels hold a slot on each network, and replanning them.
+
+A mixin of :class:`~gcs.core.core.GcsCore` (its tables: ``vessels``, ``channels``, ``registry``,
+``config``): the traffic each network carries (oceano vessels in slots, standard vessels'
+streams as contention airtime), the plan :func:`gcs.linkplan.plan_channel` makes of it at the
+configured rate, and the rule that replans a network at most every
+:data:`~gcs.core.channel.REPLAN_MIN_INTERVAL_S` when vessels come and go. A new plan is queued
+to every vessel whose slot moved; the lost timeout follows the longest cycle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
+from ..vessel_id import STRIDE
+from . import downlink
+from .model import Action, Notice
+
+#: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
+#: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
+LOST_CYCLES = 2.5
+
+
+class Replanning:
+    """The channel-planning half of the GCS core (mixed into :class:`~gcs.core.core.GcsCore`)."""
+
+    def _due_replans(self, now_s: float | None = None) -> list[Action]:
+        """Replan the networks that asked for it, each at most every :data:`REPLAN_MIN_INTERVAL_S`.
+
+        A plan goes out in its network's next cycle, so planning more often than a few times a
+        cycle changes nothing on the air; a fleet found at once (a thousand vessels within a
+        second) then costs a few replans, not one per vessel. ``now_s`` None (a flush): the time
+        of the request.
+        """
+        actions: list[Action] = []
+        for network, ch in list(self.channels.items()):
+            t = ch.replan_time(now_s)
+            if t is not None:
+                actions += self._replan_pending(t, network)
+        return actions
+
+    def _replan_pending(self, now_s: float, network: int) -> list[Action]:
+        self.channel(network).replan_taken(now_s)
+        return self._replan(now_s, network)
+
+    @property
+    def standard_rates_hz(self) -> tuple[tuple[str, float], ...]:
+        from dialect.budget import REDUCED_STREAM_HZ
+
+        return self.config.standard_rates_hz or REDUCED_STREAM_HZ
+
+    @property
+    def standard_bytes_per_s(self) -> float:
+        """Stream traffic one standard vessel puts on the channel (B/s)."""
+        if self.config.standard_bytes_per_s is None:
+            from dialect.budget import LinkParams, standard_boat
+
+            self.config = replace(self.config, standard_bytes_per_s=standard_boat(
+                LinkParams(baud=self.config.baud), self.standard_rates_hz).bytes_per_boat_s)
+        return self.config.standard_bytes_per_s
+
+    def _traffic(self, now_s: float, network: int | None = None) -> dict[int, list[VesselTraffic]]:
+        """Per network (or of one), the vessels that hold a slot: those heard within
+        ``release_slot_after_s``."""
+        keep = self.config.release_slot_after_s
+        out: dict[int, list[VesselTraffic]] = {}
+        records = self.registry.vessels
+        vids = records if network is None else self.channel(network).members
+        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep):
+            net, sysid = divmod(vid, STRIDE)
+            v = self.vessels.get(vid)
+            if v is not None and not v.oceano:
+                out.setdefault(net, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
+            else:
+                out.setdefault(net, []).append(VesselTraffic(sysid))
+        return out
+
+    def _traffic_key(self, now_s: float, network: int) -> tuple:
+        return tuple((t.sysid, t.kind) for t in self._traffic(now_s, network).get(network, []))
+
+    def _network_signs(self, network: int, active: list[VesselTraffic]) -> bool:
+        """One slot length for every vessel of the network: signed if any of them signs."""
+        return any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
+                                                       for t in active if t.kind == "oceano"))
+
+    def _plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
+        """The plan of ``network`` for these vessels at the configured rate (raises LinkPlanError)."""
+        c = self.config
+        return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
+                            uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
+                            plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
+                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
+                            join_minislot_s=c.join_minislot_s)
+
+    def _replan(self, now_s: float, network: int) -> list[Action]:
+        active = self._traffic(now_s, network).get(network, [])
+        ch = self.channel(network)
+        plan_id = ch.next_plan_id(tuple((t.sysid, t.kind) for t in active))
+        where = f" on network {network}" if network else ""
+        try:
+            plan = self._plan_for(active, network, plan_id)
+        except LinkPlanError as exc:
+            return [Notice("error", f"{exc}{where}")]
+        ch.install(plan, now_s)
+        # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
+        self.registry.lost_after_s = max(self.config.lost_after_s,
+                                         LOST_CYCLES * max(p.cycle_s for p in self.plans.values()))
+        for slot in plan.slots:
+            v = self.vessels[network * STRIDE + slot.sysid]
+            if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
+                v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
+            else:
+                self._queue_plan(v)
+        std = len(active) - len(plan.slots)
+        return [Notice("info", f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
+                               + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
+                               + f", {plan.rate_hz:g} Hz, "
+                               f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
+                               + (f" ({'; '.join(plan.notes)})" if plan.notes else ""))]
