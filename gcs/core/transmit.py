@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 
-from ..linkplan import ChannelPlan
+from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import Registry
 from ..uplink import UplinkTiming
 from .channel import Channel
@@ -93,6 +93,8 @@ class Transmitter:
                 actions.append(Send(records[v.vid].link, records[v.vid].addr, beacon))
         else:
             beacon = ch.encoder.encode(heartbeat)
+            budget -= len(beacon) - HEARTBEAT_BYTES  # the plan prices an unsigned beacon
+            sig = SIGNATURE_BYTES if ch.encoder.signing_key is not None else 0
             dests = ch.destinations(records)
             for link, addr in dests:
                 actions.append(Send(link, addr, beacon))
@@ -101,7 +103,7 @@ class Transmitter:
             unplanned = any(plan.slot_of(v.sysid) is None for v in vessels)
             offer = join_window(plan, ch.cycles, joining, unplanned, join.minislot_s, join.every_cycles)
             taken = int(offer.uplink_taken_s * plan.bytes_per_s) if offer is not None else 0
-            if offer is not None and JOIN_FRAME_BYTES + len(offer.window.joined) + taken <= budget:
+            if offer is not None and JOIN_FRAME_BYTES + sig + len(offer.window.joined) + taken <= budget:
                 frame = ch.encoder.encode(offer.window)
                 budget -= len(frame) + taken
                 self.stats["join_windows"] = self.stats.get("join_windows", 0) + 1
@@ -146,7 +148,8 @@ class Transmitter:
         cycle, encoder, key = plan.cycle_s, ch.encoder, self.keys.key_for(v.vid)
         for item in v.setup:
             if now_s - item.sent_at >= self.timing.timeout(cycle, SHORT_FRAME_S):
-                if encoder.max_frame_len(item.msgid) > budget:
+                extra = SIGNATURE_BYTES if key is not None and encoder.signing_key is None else 0  # its own key
+                if encoder.max_frame_len(item.msgid) + extra > budget:
                     return None, []  # checked before encoding: an unsent frame must not take a seq
                 data = encoder.encode(item.message, key=key)
                 item.sent_at = now_s
@@ -164,7 +167,7 @@ class Transmitter:
         origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
         if v.path is not None and not origin_pending:  # local points mean nothing without our origin
             # A window longer than what is left of the GCS slot would run into the first vessel's.
-            fit = (budget - WINDOW_OVERHEAD_BYTES) // WINDOW_POINT_BYTES
+            fit = (budget - WINDOW_OVERHEAD_BYTES - (SIGNATURE_BYTES if key is not None else 0)) // WINDOW_POINT_BYTES
             if fit < MIN_WINDOW_POINTS:
                 return None, []
             window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s, fit)  # an oceano PathUplink

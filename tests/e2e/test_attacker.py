@@ -97,6 +97,11 @@ class Link:
         self.frames += got
         return got
 
+    def heard(self, wall_s: float, until) -> bool:
+        """Whether a frame for which ``until(frame)`` holds comes within ``wall_s``."""
+        got = self.collect(wall_s, until)
+        return bool(got) and bool(until(got[-1]))
+
     def close(self) -> None:
         self.gcs.close()
         self.attacker.close()
@@ -127,10 +132,12 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
     hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
     sent = {"unsigned": 0, "bad_signature": 0, "replay": 0}
     try:
-        # Reach the boat: it answers whoever spoke last, once it has been spoken to.
-        for _ in range(100):
+        # Reach the boat: it answers whoever spoke last, once it has been spoken to (its streams at
+        # once; its HEARTBEAT 5 simulated s after the first beacon of a GCS that offers no join window).
+        started = time.monotonic()
+        while time.monotonic() - started < 40.0 and proc.poll() is None:  # the sim imports for seconds
             link.send(link.gcs, [gcs.encode(hb)])
-            if link.collect(0.1, until=lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT):
+            if link.heard(0.1, lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT):
                 break
         assert _heartbeats(link.frames), "the SITL boat never answered"
 
@@ -150,8 +157,8 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         # The genuine GCS: arm, window, disarm; each takes effect.
         arm = gcs.encode(_cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
         link.send(link.gcs, [arm])
-        assert link.collect(5.0, until=_is_ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_ACCEPTED))
-        assert link.collect(3.0, until=lambda f: _heartbeats([f]) == [(True, HOLD)])
+        assert link.heard(5.0, _is_ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_ACCEPTED))
+        assert link.heard(3.0, lambda f: _heartbeats([f]) == [(True, HOLD)])
         pts = np.column_stack([np.arange(0.0, 50.0, 5.0), np.zeros(10), np.full(10, 2.0)])
         link.send(link.gcs, [gcs.encode(PathWindow(1, 78, 0, pts, WINDOW_NEW_PATH | WINDOW_LAST).to_mavlink())])
         acks = link.collect(5.0, until=lambda f: f.msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK)
@@ -159,7 +166,7 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         assert (ack.path_id, ack.result, ack.held_end) == (78, Result.ACCEPTED, 10)
         disarm = gcs.encode(_cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0))
         link.send(link.gcs, [disarm])
-        assert link.collect(3.0, until=lambda f: _heartbeats([f]) == [(False, HOLD)])
+        assert link.heard(3.0, lambda f: _heartbeats([f]) == [(False, HOLD)])
 
         # Replays of the genuine arm command, from the attacker's socket and from the GCS's.
         link.send(link.attacker, [arm, arm])

@@ -86,3 +86,25 @@ def test_noise_tied_steps_keep_the_fused_position_within_5_percent_of_full_resol
     coarse, full = _fused_rmse(0.25), _fused_rmse(0.0)
     assert full < 0.5
     assert coarse <= 1.05 * full, (coarse, full)
+
+
+def test_a_signed_fleet_s_uplink_keeps_inside_the_gcs_slot_and_its_windows_are_held() -> None:
+    # Signed frames are 13 B longer, the beacon too: priced as unsigned, the last window of each
+    # cycle ran into the first boat's slot and collided there, every cycle, so no window was held.
+    key = bytes(range(64, 96))
+    core = GcsCore(CoreConfig(origin=MISSION.origin), signing_key=key)
+    sim = SimFleet(2, MISSION.origin, seed=4, signing_key=key, sign_telemetry=True)
+    radio = RadioChannel(RadioParams(loss_p=0.0), seed=4)
+    h = Harness(core, sim, radio, keep_states=False)
+    h.run(10.0)  # joined
+    for s in (1, 2):
+        core.command({"verb": "assign", "sysid": s, "waypoints": [[0, 8 * s], [120, 8 * s], [120, 60 + 8 * s]],
+                      "start": True}, h.t_s)
+    h.run(15.0)  # both boats hold their slots by now (seed 4: the second at 20 s)
+    before = dict(radio.stats.per_side["gcs"])
+    h.run(30.0)
+    after = radio.stats.per_side["gcs"]
+    assert after["sent"] - before["sent"] > 50 and after["collided"] == before["collided"]
+    for s in (1, 2):
+        up = core.status(h.t_s, s)["vessels"][0]["uplink"]
+        assert up["windows_acked"] == up["windows_sent"] >= 2 and up["failures"] == 0, up
