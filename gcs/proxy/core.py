@@ -18,7 +18,11 @@ as the Zenoh ``command`` queryable): a refused verb is DENIED at once, an accept
 answered with the boat's own COMMAND_ACK as the radio brought it
 back, or FAILED after the uplink's retries or ``ack_timeout_s``; a stock boat's is ACCEPTED once
 its reported mode/arming shows the change. A client that sends the command again before the
-answer (the command protocol's retry) is told IN_PROGRESS, so it waits instead of retrying. An uploaded mission becomes waypoints for the
+answer (the command protocol's retry) is told IN_PROGRESS, so it waits instead of retrying;
+but a retried mode change or arming (:data:`QUIET_RETRIES`) is absorbed without an answer, since
+MAVSDK ends those calls at an IN_PROGRESS (``mission_raw.start_mission`` reads it as BUSY, and
+its mission plugin crashes on the real answer after it): the boat's COMMAND_ACK is their
+first and only answer. An uploaded mission becomes waypoints for the
 planner (verb ``assign``): the GCS plans the Euler-spiral path and uplinks it in windows;
 MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it.
 """
@@ -68,6 +72,10 @@ class Fleet(Protocol):
     def marks(self, vid: int, waypoints_xy_m: np.ndarray) -> list[int]: ...
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]: ...
     def params(self, vid: int) -> tuple[Param, ...]: ...
+
+#: Commands (and SET_MODE's message id) whose retries get no IN_PROGRESS, see the module docstring.
+QUIET_RETRIES = frozenset({mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_CMD_COMPONENT_ARM_DISARM,
+                           mav.MAV_CMD_MISSION_START})
 
 
 @dataclass(frozen=True)
@@ -175,6 +183,7 @@ class ProxyStats:
     commands: int = 0
     commands_refused: int = 0  # a verb refused (CommandError): DENIED
     commands_unsupported: int = 0
+    commands_retried: int = 0  # a client's retry of a command in flight (IN_PROGRESS, or absorbed)
     commands_failed: int = 0  # no answer from the boat in time, or the retries spent
     missions_uploaded: int = 0
     missions_refused: int = 0
@@ -347,6 +356,9 @@ class ProxyCore:
             return t.result, out
         same = [q for q in self.pending if (q.client, q.vid, q.answers) == (client.key, v.vid, answers)]
         if same:  # the client's retry of a command in flight: it is still in flight
+            self.stats.commands_retried += 1
+            if answers in QUIET_RETRIES:
+                return mav.MAV_RESULT_IN_PROGRESS, []
             return mav.MAV_RESULT_IN_PROGRESS, [self._ack(client, v, answers, mav.MAV_RESULT_IN_PROGRESS, src)]
         mark = self.fleet.radio_mark(v.vid)
         try:

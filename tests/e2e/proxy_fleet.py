@@ -40,7 +40,7 @@ def proxy_fleet(out: Path, boats: int = 2, speed: float = SPEED) -> Iterator[Pro
                                  "--states-out", str(out / "states.jsonl"),
                                  "--time-scale", str(speed), "-v"])
         procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                                  f"udpout:127.0.0.1:{gcs_port}", "--baud", str(9600 * speed), "--loss", "0"])
+                                  f"udpout:127.0.0.1:{gcs_port}", "--speed", str(speed), "--loss", "0"])
         procs.start("sim", PY + ["sim", "--boats", str(boats), "--gcs", f"udpout:127.0.0.1:{boats_port}",
                                  "--speed", str(speed), "--gcs-timeout", "60"])
         yield ProxyFleet(proxy_port, out, procs)

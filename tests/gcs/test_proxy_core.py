@@ -126,18 +126,26 @@ def _types_of(msgs) -> list[str]:
     return [m.get_type() for m in msgs]
 
 
-def test_a_mode_is_answered_by_the_boat_and_in_progress_to_a_retry() -> None:
+def test_a_mode_is_answered_by_the_boat_alone_and_a_retried_goto_is_told_in_progress() -> None:
     fleet, core, enc = _setup()
     core.tick(0.0)
     hold = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0))
     assert _msgs(core.receive(CLIENT, hold, 1.0)) == []  # the first answer is to be the boat's
     assert fleet.requests == [{"verb": "mode", "vessel": 2, "mode": "HOLD"}]
     assert [m for m in _msgs(core.tick(1.5)) if m.get_type() == "COMMAND_ACK"] == []
-    out = _msgs(core.receive(CLIENT, hold, 1.6))  # the client's retry: still in flight, not run again
-    assert [m.result for m in out] == [mav.MAV_RESULT_IN_PROGRESS] and len(fleet.requests) == 1
+    # The client's retry: still in flight, not run again, and not answered (MAVSDK would end the
+    # call at an IN_PROGRESS, as BUSY).
+    assert _msgs(core.receive(CLIENT, hold, 1.6)) == [] and len(fleet.requests) == 1
+    assert core.stats.commands_retried == 1
     fleet.results.append((mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_ACCEPTED))
     acks = [m for m in _msgs(core.tick(2.0)) if m.get_type() == "COMMAND_ACK"]
     assert [(a.command, a.result) for a in acks] == [(mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_ACCEPTED)]
+    goto = enc.encode(mav.MAVLink_command_int_message(2, 1, 0, mav.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, 0,
+                                                      570_001_000, 100_000_000, 0))
+    assert [m for m in _msgs(core.receive(CLIENT, goto, 3.0)) if m.get_type() == "COMMAND_ACK"] == []
+    out = [m for m in _msgs(core.receive(CLIENT, goto, 3.6)) if m.get_type() == "COMMAND_ACK"]
+    assert [(m.command, m.result) for m in out] == [(mav.MAV_CMD_DO_REPOSITION, mav.MAV_RESULT_IN_PROGRESS)]
+    assert [r["verb"] for r in fleet.requests] == ["mode", "goto"] and core.stats.commands_retried == 2
 
 
 def test_unanswered_commands_fail_and_refused_verbs_are_denied() -> None:
