@@ -96,6 +96,9 @@ def fleets_on_bus(keys: Iterable[str]) -> dict[str, int]:
             vessels.setdefault(parsed[0], set()).add(parsed[1])
     return {fleet: len(vessels[fleet]) for fleet in sorted(vessels)}
 
+#: Surveys a view keeps (more ids on the bus are counted and dropped: a put costs memory).
+MAX_SURVEYS = 16
+
 
 class FleetView:
     """Latest state, path, link and presence of every vessel of one fleet.
@@ -173,6 +176,9 @@ class FleetView:
     def _apply_survey(self, sid: str, kind: str, payload: Any) -> bool:
         if not isinstance(payload, dict) or payload.get("schema") != SURVEY_SCHEMAS[kind]:
             self.ignored[f"schema:{payload.get('schema') if isinstance(payload, dict) else None}"] += 1
+            return False
+        if sid not in self.surveys and len(self.surveys) >= MAX_SURVEYS:
+            self.ignored["too_many_surveys"] += 1
             return False
         self.surveys.setdefault(sid, {})[kind] = payload
         self.applied += 1

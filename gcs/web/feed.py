@@ -12,10 +12,13 @@ message a browser understands, a JSON object with a type ``t``:
   queryable gone or back,
 - ``access`` (``command``: whether this server's account reaches the ``command`` queryable),
 - ``track`` (``v``, ``xy``: the last :data:`TRACK_POINTS` positions, local ENU m), in the snapshot
-  only: a browser that connects late sees where the vessels have been.
+  only: a browser that connects late sees where the vessels have been,
+- ``survey`` (``id``: the survey, ``k``: ``plan``, ``lines`` or ``coverage``, ``d``: the bus
+  payload, :mod:`gcs.survey.record`'s compact form): the page draws the area, each line in its
+  state and the largest holidays, and lists the coverage.
 
 Each message comes with its coalescing key (:class:`gcs.web.outbox.Outbox`): ``(kind, vessel)``
-for the latest-value kinds, None for alerts. :meth:`WebFeed.snapshot` is everything a browser
+for the latest-value kinds (``("survey", id, kind)`` for a survey's), None for alerts. :meth:`WebFeed.snapshot` is everything a browser
 that (re)connects needs at once. The geofence test runs here, on the water polygon in the
 fleet's local frame (m), with shapely.
 """
@@ -31,7 +34,7 @@ from typing import Any
 import shapely
 
 from gcs.bus.client import Presence, Received, WatchEvent
-from gcs.bus.keys import parse_vessel_key
+from gcs.bus.keys import parse_survey_key, parse_vessel_key
 from gcs.console import ConsoleFeed, FleetView
 
 Message = tuple[Hashable | None, dict]
@@ -93,7 +96,10 @@ class WebFeed:
         applied = self.view.applied
         reaction = self.console.handle(event, now_s)
         out: list[Message] = self.tick(now_s)
-        if isinstance(event, Received) and self.view.applied != applied:
+        if isinstance(event, Received) and self.view.applied != applied and parse_survey_key(event.key):
+            _, sid, kind = parse_survey_key(event.key)  # applied: so a survey key of this fleet
+            out.append((("survey", sid, kind), {"t": "survey", "id": sid, "k": kind, "d": self.view.surveys[sid][kind]}))
+        elif isinstance(event, Received) and self.view.applied != applied:
             _, vid, kind = parse_vessel_key(event.key)  # applied: so a vessel key of this fleet
             view = self.view.vessels[vid]
             payload = getattr(view, kind)
@@ -133,7 +139,7 @@ class WebFeed:
         return None, msg
 
     def snapshot(self) -> list[dict]:
-        """Every message a browser needs on (re)connecting: access, recent alerts, each vessel."""
+        """Every message a browser needs on (re)connecting: access, recent alerts, each vessel, each survey."""
         out: list[dict] = [{"t": "access", "command": self.can_command}, *self.alerts]
         for vid in sorted(self.view.vessels):
             view = self.view.vessels[vid]
@@ -146,6 +152,9 @@ class WebFeed:
                 payload = getattr(view, kind)
                 if payload is not None:
                     out.append({"t": kind, "v": vid, "d": payload})
+        for sid in sorted(self.view.surveys):
+            for kind, payload in self.view.surveys[sid].items():
+                out.append({"t": "survey", "id": sid, "k": kind, "d": payload})
         return out
 
     def _track(self, vid: int, state: dict) -> None:

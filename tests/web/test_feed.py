@@ -101,3 +101,47 @@ def test_losing_the_command_queryable_after_having_it_is_an_alert() -> None:
     assert gone[0][1] == {"t": "access", "command": False} and "is gone" in gone[1][1]["text"]
     assert "is back" in feed.set_access(True, 3.0)[1][1]["text"]
     assert feed.snapshot()[0] == {"t": "access", "command": True}
+
+
+def _survey_book():
+    from shapely.geometry import box
+
+    from gcs.survey import SurveyBook
+    from planner.survey_area import plan_lines
+
+    area = box(0.0, 0.0, 300.0, 120.0)
+    book = SurveyBook("s1", area, area.buffer(50.0), plan_lines(area, 40.0, 0.1, water=area.buffer(50.0)))
+    book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
+    a, b = book.lines.xy_m[0]
+    for f in [i / 200 for i in range(-10, 211)]:  # the first line sailed whole, past both ends
+        book.observe(1, float(a[0] + f * (b[0] - a[0])), float(a[1] + f * (b[1] - a[1])))
+    book.update()
+    return book
+
+
+def survey_events(book, fleet: str = "f") -> list[Received]:
+    from gcs.survey import coverage_payload, lines_payload, plan_payload
+
+    return [Received("sub", f"oceano/{fleet}/survey/{book.survey_id}/{kind}", json.dumps(make(book)).encode(), None)
+            for kind, make in (("plan", plan_payload), ("lines", lines_payload), ("coverage", coverage_payload))]
+
+
+def test_a_survey_s_plan_lines_and_coverage_reach_the_browser_and_the_snapshot_and_are_bounded() -> None:
+    feed = WebFeed("f")
+    book = _survey_book()
+    got = [m for ev in survey_events(book) for m in feed.handle(ev, 0.0)[0]]
+    assert [key for key, _ in got] == [("survey", "s1", "plan"), ("survey", "s1", "lines"), ("survey", "s1", "coverage")]
+    lines = got[1][1]["d"]["lines"]
+    assert [code for _, code, _, _ in lines].count("d") == 1 and len(lines) == len(book.lines)
+    assert 0 < got[2][1]["d"]["coverage_pct"] < 100
+    snap = [m for m in feed.snapshot() if m["t"] == "survey"]
+    assert [(m["id"], m["k"]) for m in snap] == [("s1", "plan"), ("s1", "lines"), ("s1", "coverage")]
+    bad = Received("sub", "oceano/f/survey/s1/lines", b'{"schema": "oceano.survey.lines/9"}', None)
+    assert feed.handle(bad, 0.0)[0] == [] and feed.view.surveys["s1"]["lines"]["lines"] == lines
+    from gcs.console import MAX_SURVEYS
+
+    for k in range(MAX_SURVEYS + 3):  # a flood of survey ids costs at most MAX_SURVEYS entries
+        book.survey_id = f"x{k}"
+        for ev in survey_events(book)[:1]:
+            feed.handle(ev, 0.0)
+    assert len(feed.view.surveys) == MAX_SURVEYS and feed.view.ignored["too_many_surveys"] == 4

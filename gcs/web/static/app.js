@@ -7,7 +7,7 @@ const TRACK_POINTS = 400;
 const STALE_S = 5;
 const S = {
   fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false,
-  vessels: new Map(), nextId: 1, replies: new Map(), alerts: [], sound: false,
+  vessels: new Map(), surveys: new Map(), nextId: 1, replies: new Map(), alerts: [], sound: false,
   view: { cx: 0, cy: 0, k: 1 }, fitted: false, drawing: null, frames: 0, dirty: true, ws: null,
 };
 const $ = (id) => document.getElementById(id);
@@ -47,6 +47,11 @@ function handle(m) {
     case "path": vessel(m.v).path = m.d; break;
     case "link": vessel(m.v).link = m.d; break;
     case "alive": vessel(m.v).alive = m.alive; break;
+    case "survey": {
+      if (!S.surveys.has(m.id)) S.surveys.set(m.id, { plan: null, lines: null, coverage: null });
+      S.surveys.get(m.id)[m.k] = m.d; drawSurveys();
+      break;
+    }
     case "alert": addAlert(m); break;
     case "reply": showReply(m); break;
   }
@@ -148,6 +153,7 @@ function drawMap() {
     }
     for (const [x, y] of S.map.waypoints) { const [sx, sy] = toScreen(x, y); out.push(`<circle class="wp" cx="${sx}" cy="${sy}" r="3"/>`); }
   }
+  for (const [sid, sv] of S.surveys) out.push(...surveySvg(sid, sv));
   for (const v of S.vessels.values()) {
     const p = v.path;
     if (p && Array.isArray(p.x_m) && Array.isArray(p.y_m)) {
@@ -185,6 +191,39 @@ function drawMap() {
   }
   out.push(scaleBar(w, h));
   svg.innerHTML = out.join("");
+}
+
+// ------------------------------------------------------------------ surveys
+// The bus's compact forms (gcs.survey.record): rings as flat [x0, y0, x1, y1, ...] lists (local ENU m),
+// plan lines [id, x0, y0, x1, y1, vessel, order], line states [id, code, covered %, vessel].
+const LINE_STATE = { p: "pending", r: "running", t: "partial", d: "done" };
+const ringPts = (flat) => { const q = []; for (let i = 0; i + 1 < flat.length; i += 2) q.push([flat[i], flat[i + 1]]); return q; };
+const polyD = (rings) => rings.map((r) => "M" + pts(ringPts(r)).replace(/ /g, " L") + " Z").join(" ");
+
+function surveySvg(sid, sv) {
+  const out = [], plan = sv.plan, states = new Map();
+  if (sv.lines && Array.isArray(sv.lines.lines)) for (const l of sv.lines.lines) states.set(l[0], l);
+  if (plan && Array.isArray(plan.area)) for (const poly of plan.area) out.push(`<path class="sarea" fill-rule="evenodd" d="${polyD(poly)}"/>`);
+  if (plan && Array.isArray(plan.lines)) {
+    for (const l of plan.lines) {
+      const st = states.get(l[0]), state = LINE_STATE[st ? st[1] : "p"] || "pending";
+      const [a, b] = toScreen(l[1], l[2]), [c, d] = toScreen(l[3], l[4]);
+      out.push(`<line class="sline ${state}" data-survey="${esc(sid)}" data-line="${esc(l[0])}" data-state="${state}"` +
+        ` x1="${a.toFixed(1)}" y1="${b.toFixed(1)}" x2="${c.toFixed(1)}" y2="${d.toFixed(1)}"/>`);
+    }
+  }
+  if (sv.coverage && Array.isArray(sv.coverage.holidays)) for (const poly of sv.coverage.holidays) out.push(`<path class="holiday" d="${polyD(poly)}"/>`);
+  return out;
+}
+
+function drawSurveys() {
+  $("surveys").innerHTML = [...S.surveys.entries()].map(([sid, sv]) => {
+    const c = sv.coverage || {}, counts = c.counts || (sv.lines || {}).counts || {};
+    const parts = ["done", "running", "partial", "pending"].filter((k) => counts[k]).map((k) => `${counts[k]} ${k}`);
+    return `<li data-survey="${esc(sid)}" data-coverage="${esc(c.coverage_pct ?? "")}">survey ${esc(sid)}: ` +
+      `${num(c.coverage_pct) === null ? "-" : c.coverage_pct.toFixed(1)} % covered${c.complete ? " (complete)" : ""}; ` +
+      `lines ${parts.join(", ") || "-"}${Array.isArray(c.boats) ? "; boats " + c.boats.map(esc).join(", ") : ""}</li>`;
+  }).join("");
 }
 
 // ------------------------------------------------------------------ table
