@@ -13,6 +13,9 @@ message a browser understands, a JSON object with a type ``t``:
 - ``access`` (``command``: whether this server's account reaches the ``command`` queryable),
 - ``track`` (``v``, ``xy``: the last :data:`TRACK_POINTS` positions, local ENU m), in the snapshot
   only: a browser that connects late sees where the vessels have been,
+- ``owners`` (``owners``: network -> the name of the GCS that owns it now, ``stride``: vessel
+  ids per network, when several GCS
+  share the mesh, :mod:`gcs.bus.mesh`); a takeover or an owner gone is an ``alert`` too,
 - ``survey`` (``id``: the survey, ``k``: ``plan``, ``lines`` or ``coverage``, ``d``: the bus
   payload, :mod:`gcs.survey.record`'s compact form): the page draws the area, each line in its
   state and the largest holidays, and lists the coverage.
@@ -33,9 +36,10 @@ from typing import Any
 
 import shapely
 
-from gcs.bus.client import Presence, Received, WatchEvent
+from gcs.bus.client import GcsPresence, Presence, Received, WatchEvent
 from gcs.bus.keys import parse_survey_key, parse_vessel_key
 from gcs.console import ConsoleFeed, FleetView
+from gcs.vessel_id import STRIDE
 
 Message = tuple[Hashable | None, dict]
 #: Alerts a browser that connects late still sees.
@@ -109,6 +113,12 @@ class WebFeed:
                 out += self._check_fence(vid, payload, now_s)
             elif kind == "link":
                 out += self._check_link(vid, payload, now_s)
+        elif isinstance(event, GcsPresence):
+            for text in reaction.notes:
+                if text.startswith("oceano console: network "):
+                    out.append(self.alert("warn" if "no GCS owns" in text else "info",
+                                          "GCS: " + text.removeprefix("oceano console: "), now_s))
+            out.append((("owners",), self.owners()))
         elif isinstance(event, Presence):
             parsed = parse_vessel_key(event.key)
             if parsed is not None and parsed[1] in self.view.vessels:
@@ -116,6 +126,10 @@ class WebFeed:
                 out.append((("alive", vid), {"t": "alive", "v": vid, "alive": self.view.vessels[vid].alive}))
                 out += self._lost_changed(vid, not event.alive, "its liveliness token was withdrawn", now_s)
         return out, reaction.ask
+
+    def owners(self) -> dict:
+        """The ``owners`` message: each network's owning GCS now (by name)."""
+        return {"t": "owners", "stride": STRIDE, "owners": {str(n): c.name for n, c in sorted(self.view.owned.items())}}
 
     def set_access(self, can_command: bool, now_s: float) -> list[Message]:
         """Whether this server's account reaches the ``command`` queryable (the ACL says so).
@@ -140,7 +154,7 @@ class WebFeed:
 
     def snapshot(self) -> list[dict]:
         """Every message a browser needs on (re)connecting: access, recent alerts, each vessel, each survey."""
-        out: list[dict] = [{"t": "access", "command": self.can_command}, *self.alerts]
+        out: list[dict] = [{"t": "access", "command": self.can_command}, self.owners(), *self.alerts]
         for vid in sorted(self.view.vessels):
             view = self.view.vessels[vid]
             if view.alive is not None:

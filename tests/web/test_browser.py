@@ -182,6 +182,10 @@ def test_the_table_updates(fleet) -> None:
         " return Number(r.dataset.t) > t && r.querySelector('.c-progress').textContent != p; }",
         arg=[t0, progress0], timeout=WAIT_MS)
     assert float(row.get_attribute("data-t")) > t0
+    # The GCS that owns the vessel's network, from its claim on the bus (as its log names it).
+    name = re.search(r"GCS '([^']+)' owning network 0", (fleet["tmp"] / "gcs.log").read_text()).group(1)
+    page.wait_for_function("n => document.querySelector(\"tr[data-vessel='1'] .c-gcs\").textContent == n",
+                           arg=name, timeout=WAIT_MS)
     page.close()
 
 

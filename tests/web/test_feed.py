@@ -59,8 +59,8 @@ def test_a_withdrawn_token_is_a_lost_vessel_alert_and_in_the_snapshot() -> None:
     assert alert["text"] == "vessel 2 lost since 2027-01-15T08:00:00Z: its liveliness token was withdrawn"
     assert alert["utc"] == "2027-01-15T08:00:02Z"
     snap = feed.snapshot()
-    assert [m["t"] for m in snap] == ["access", "alert", "alive", "track", "state"]
-    assert snap[2]["alive"] is False
+    assert [m["t"] for m in snap] == ["access", "owners", "alert", "alive", "track", "state"]
+    assert snap[3]["alive"] is False
 
 
 def test_the_snapshot_carries_each_vessels_recent_track() -> None:
@@ -145,3 +145,22 @@ def test_a_survey_s_plan_lines_and_coverage_reach_the_browser_and_the_snapshot_a
         for ev in survey_events(book)[:1]:
             feed.handle(ev, 0.0)
     assert len(feed.view.surveys) == MAX_SURVEYS and feed.view.ignored["too_many_surveys"] == 4
+
+
+def test_the_owning_gcs_of_each_network_and_a_takeover_reach_the_browser() -> None:
+    from gcs.bus.client import GcsPresence
+
+    feed = WebFeed("f")
+    feed.handle(_state(1001, 1.0, 5.0), 0.0)
+    out = feed.handle(GcsPresence("oceano/f/gcs/alpha/owns/1/1", True), 1.0)[0]
+    assert (("owners",), {"t": "owners", "stride": 1000, "owners": {"1": "alpha"}}) in out
+    out = feed.handle(GcsPresence("oceano/f/gcs/bravo/owns/1/2", True), 2.0)[0]  # the newer term wins
+    assert [m["text"] for _, m in out if m["t"] == "alert"] == ["GCS: network 1: GCS 'bravo' took over from 'alpha' (term 2)"]
+    assert [m["owners"] for _, m in out if m["t"] == "owners"] == [{"1": "bravo"}]
+    out = feed.handle(GcsPresence("oceano/f/gcs/alpha/owns/1/1", False), 3.0)[0]  # the old claim goes: no news
+    assert [m for _, m in out if m["t"] == "alert"] == []
+    out = feed.handle(GcsPresence("oceano/f/gcs/bravo/owns/1/2", False), 4.0)[0]
+    assert [(m["level"], m["text"]) for _, m in out if m["t"] == "alert"] == [
+        ("warn", "GCS: network 1: no GCS owns it now ('bravo' gone)")]
+    feed.handle(GcsPresence("oceano/f/gcs/bravo/owns/1/2", True), 5.0)
+    assert {"t": "owners", "stride": 1000, "owners": {"1": "bravo"}} in feed.snapshot()

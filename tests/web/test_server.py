@@ -43,7 +43,7 @@ def test_a_browser_gets_hello_and_snapshot_then_updates() -> None:
         server.publish(feed.handle(_state(1, 1.0), 0.0)[0])
         async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws") as ws:
             first = json.loads((await ws.receive(timeout=10)).data)
-            assert [m["t"] for m in first] == ["hello", "access", "track", "state"]
+            assert [m["t"] for m in first] == ["hello", "access", "owners", "track", "state"]
             assert first[0]["fleet"] == "f" and first[0]["verbs"] == []
             server.publish(feed.handle(_state(1, 2.0), 0.0)[0])
             msg = await _until(ws, lambda m: m["t"] == "state")

@@ -7,7 +7,7 @@ const TRACK_POINTS = 400;
 const STALE_S = 5;
 const S = {
   fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false,
-  vessels: new Map(), surveys: new Map(), nextId: 1, replies: new Map(), alerts: [], sound: false,
+  vessels: new Map(), surveys: new Map(), owners: {}, nextId: 1, replies: new Map(), alerts: [], sound: false,
   view: { cx: 0, cy: 0, k: 1 }, fitted: false, drawing: null, frames: 0, dirty: true, ws: null,
 };
 const $ = (id) => document.getElementById(id);
@@ -52,6 +52,7 @@ function handle(m) {
       S.surveys.get(m.id)[m.k] = m.d; drawSurveys();
       break;
     }
+    case "owners": S.owners = m.owners || {}; S.stride = m.stride || 1000; break;
     case "alert": addAlert(m); break;
     case "reply": showReply(m); break;
   }
@@ -235,7 +236,9 @@ function row(v) {
   const off = !S.canCommand || !S.connected;
   const why = off ? ` disabled title="this server's Zenoh account does not reach the GCS's command queryable (not an operator)"` : "";
   const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${v.id}"${off || !S.verbs.includes(verb) ? why || " disabled" : ""}>${label}</button>`;
+  const owner = S.owners[String(Math.floor(v.id / (S.stride || 1000)))];  // a vessel id: network * stride + sysid
   return `<tr data-vessel="${v.id}" data-t="${esc(s.t_s ?? "")}"><td>${v.id}</td><td class="c-status l ${st}">${st}</td>` +
+    `<td class="c-gcs l">${esc(owner ?? "-")}</td>` +
     `<td class="c-mode l">${esc(s.mode ?? "-")}${s.armed === false ? " (disarmed)" : ""}</td><td class="c-speed">${fmt(s.speed_mps, 2)}</td>` +
     `<td class="c-hdg">${num(s.heading_rad) === null ? "-" : compass(s.heading_rad).toFixed(1)}</td>` +
     `<td class="c-sigma">${fmt(s.sigma_pos_m, 2)}</td><td class="c-loss">${fmt(loss, 1)}</td><td class="c-age">${fmt(age, 1)}</td>` +
@@ -245,7 +248,7 @@ function row(v) {
 function drawTable() {
   const ids = [...S.vessels.keys()].sort((a, b) => a - b);
   $("rows").innerHTML = ids.length ? ids.map((id) => row(S.vessels.get(id))).join("")
-    : `<tr><td colspan="10" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
+    : `<tr><td colspan="11" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
   $("conn").textContent = S.connected ? "connected" : "disconnected";
   $("conn").className = "tag " + (S.connected ? "on" : "off");
   $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand ? "commands: operator" : "commands: read-only";
