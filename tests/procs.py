@@ -7,6 +7,7 @@ import os
 import socket
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -47,6 +48,19 @@ def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.P
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
+
+
+def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
+    """``pred()``'s first true value, polled every 0.1 s; fails if one of ``procs`` exits or time runs out."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        for p in procs:
+            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode} while waiting for {what}"
+        value = pred()
+        if value:
+            return value
+        time.sleep(0.1)  # polling a condition, not waiting for time to pass
+    raise AssertionError(f"timed out waiting for {what}")
 
 
 def sim_process(*args: str) -> contextlib.AbstractContextManager[subprocess.Popen]:

@@ -13,29 +13,16 @@ import json
 import re
 import shutil
 import threading
-import time
 
 import pytest
 
 from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import leg_mission, oceano_process
+from tests.procs import leg_mission, oceano_process, wait_until
 
 pytestmark = pytest.mark.e2e
 
 SPEED = 5.0
 WAIT_MS = 60_000  # a loaded CI machine (2 cores) can take long to start a fleet
-
-
-def _until(pred, what: str, procs=(), timeout_s: float = 120.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        for p in procs:
-            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode} while waiting for {what}"
-        value = pred()
-        if value:
-            return value
-        time.sleep(0.1)  # polling a condition, not waiting for time to pass
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 class BusRecorder:
@@ -99,13 +86,13 @@ def fleet(tmp_path_factory):
             servers[account] = (proc, log)
         urls = {}
         for account, (proc, log) in servers.items():
-            found = _until(lambda log=log: re.search(r"at (http://\S+)", log.read_text()),
+            found = wait_until(lambda log=log: re.search(r"at (http://\S+)", log.read_text()),
                            f"oceano web ({account}) to listen", [gcs, sim, proc])
             urls[account] = found.group(1)
         cfg = BusConfig.client((endpoint,), fleet="web", credentials=("viewer", "view-secret"))
         session = stack.enter_context(zenoh.open(cfg.to_zenoh()))
         bus = BusRecorder(session, "web")
-        _until(lambda: len(bus.latest) == 2, "both boats' states on the bus", [gcs, sim])
+        wait_until(lambda: len(bus.latest) == 2, "both boats' states on the bus", [gcs, sim])
         chromium = shutil.which("chromium") or shutil.which("chromium-browser")
         assert chromium, "Debian's chromium is needed (apt-get install -y chromium; .ci/run installs it)"
         from playwright.sync_api import sync_playwright
@@ -227,7 +214,7 @@ def test_an_operators_hold_reaches_the_boat(fleet) -> None:
     hold.click()
     page.wait_for_selector("#replies li[data-ok='true']", timeout=WAIT_MS)
     bus = fleet["bus"]
-    _until(lambda: bus.mode(1) == "HOLD", "vessel 1 in HOLD on the bus", fleet["procs"])
+    wait_until(lambda: bus.mode(1) == "HOLD", "vessel 1 in HOLD on the bus", fleet["procs"])
     page.wait_for_function("document.querySelector(\"tr[data-vessel='1'] .c-mode\").textContent.startsWith('HOLD')",
                            timeout=WAIT_MS)
     assert bus.mode(2) == "AUTO"
@@ -248,7 +235,7 @@ def test_a_route_drawn_on_the_map_is_assigned_to_the_boat(fleet) -> None:
     assert page.inner_text("#drawn") == "3"
     page.click("#drawsend")
     page.wait_for_selector("#replies li[data-ok='true']", timeout=WAIT_MS)
-    _until(lambda: (bus.latest[2].get("mission") or {}).get("path_id", path_before) != path_before,
+    wait_until(lambda: (bus.latest[2].get("mission") or {}).get("path_id", path_before) != path_before,
            "vessel 2 on its new path on the bus", fleet["procs"])
     page.close()
 
@@ -261,7 +248,7 @@ def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
     log = fleet["tmp"] / "web-replay.log"
     with oceano_process(*["web", "--replay", str(replay), "--replay-speed", "200", "--fleet", "web",
                         "--listen", "127.0.0.1:0", "--mission", "limfjord"], log=log) as proc:
-        url = _until(lambda: re.search(r"at (http://\S+)", log.read_text()), "oceano web --replay", [proc]).group(1)
+        url = wait_until(lambda: re.search(r"at (http://\S+)", log.read_text()), "oceano web --replay", [proc]).group(1)
         page = fleet["browser"].new_page(viewport={"width": 1200, "height": 700})
         page.goto(url)
         last_t = max(json.loads(line).get("t_s", 0) for line in recorded if '"oceano.state/1"' in line)

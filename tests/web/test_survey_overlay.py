@@ -13,28 +13,15 @@ import contextlib
 import json
 import re
 import shutil
-import time
 
 import pytest
 
 from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import oceano_process
+from tests.procs import oceano_process, wait_until
 from tests.web.test_feed import _survey_book
 
 pytestmark = pytest.mark.e2e
 WAIT_MS = 60_000
-
-
-def _until(pred, what: str, procs, timeout_s: float = 120.0):
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        for p in procs:
-            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode} while waiting for {what}"
-        value = pred()
-        if value:
-            return value
-        time.sleep(0.1)  # polling a condition, not waiting for time to pass
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _put(session, book) -> dict:
@@ -60,7 +47,7 @@ def test_the_map_draws_the_survey_lines_in_their_states_the_holidays_and_the_cov
         web = stack.enter_context(oceano_process(
             "web", "--connect", endpoint, "--fleet", "sv", "--listen", "127.0.0.1:0", "--mission", "limfjord",
             log=tmp_path / "web.log"))
-        url = _until(lambda: re.search(r"at (http://\S+)", (tmp_path / "web.log").read_text()),
+        url = wait_until(lambda: re.search(r"at (http://\S+)", (tmp_path / "web.log").read_text()),
                      "oceano web to listen", [gcs, web]).group(1)
         session = stack.enter_context(zenoh.open(BusConfig.client((endpoint,), fleet="sv").to_zenoh()))
         book = _survey_book()
@@ -75,7 +62,7 @@ def test_the_map_draws_the_survey_lines_in_their_states_the_holidays_and_the_cov
         # gets it from the snapshot alone.
         probe = browser.new_page()
         probe.goto(url)
-        sent = _until(lambda: _put(session, book) if probe.locator("line.sline").count() == 0 else True,
+        sent = wait_until(lambda: _put(session, book) if probe.locator("line.sline").count() == 0 else True,
                       "the survey on a page", [gcs, web])
         sent = _put(session, book)
         probe.close()
