@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -24,11 +24,11 @@ from ..errors import CommandError
 from ..linkplan import LinkPlanError
 from .model import Action, Drive
 
-if TYPE_CHECKING:
-    from .core import GcsCore
+#: A :class:`gcs.core.core.GcsCore` (not imported: the core imports this module).
+GcsCore = Any
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
-Handler = Callable[["GcsCore", dict, float], tuple[dict, list[Action]]]
+Handler = Callable[[GcsCore, dict, float], tuple[dict, list[Action]]]
 
 
 def status(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
