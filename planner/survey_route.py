@@ -207,10 +207,11 @@ def _fits(chain: np.ndarray, limits: VehicleLimits) -> bool:
 
 
 def _approach(p: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, transits: Transits,
-              limits: VehicleLimits) -> list:
+              limits: VehicleLimits) -> list | None:
     """Side points before a run-in the boat cannot turn onto from where it comes (it would head
     back against the line, or is too close): the first of a few candidates off to either side
-    whose turns fit their legs and that stay in the water; none if the direct way fits."""
+    whose turns fit their legs and that stay in the water; ``[]`` if the direct way fits, None
+    if no candidate does (see :func:`_square_in`)."""
     u = d / max(float(np.hypot(*d)), 1e-12)
     start = entry + run_out * u
     if _fits(np.stack([p, entry, start]), limits):
@@ -224,7 +225,36 @@ def _approach(p: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, t
                 chain = np.stack([p, q, *extra, entry, start])
                 if _fits(chain, limits) and transits.visible(chain[:-2], chain[1:-1]).all():
                     return [q, *extra]
-    return []
+    return None
+
+
+def _square_in(origin: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, transits: Transits,
+               limits: VehicleLimits) -> list | None:
+    """A transit from ``origin`` to a point abeam of the run-in ``entry`` (the line runs along
+    ``d`` from it), then a 90° turn onto the line: for a run-in with no room before it (an
+    island or a shore just behind it, as where a line ends next to an island), where the side
+    points of :func:`_approach`, which lie before the run-in, are on land. Returns the transit's
+    points and the abeam point, the first candidate (1.5, 2, 3, 1, 4 run-outs off, the side the
+    transit comes from first) whose turns all fit their legs and whose last leg stays in the
+    water; None if none does."""
+    u = d / max(float(np.hypot(*d)), 1e-12)
+    n = np.array([-u[1], u[0]])
+    start = entry + run_out * u
+    near = transits.polyline(origin, entry)
+    p = near[-1] if len(near) else origin
+    side = 1.0 if float(np.dot(p - entry, n)) >= 0 else -1.0
+    for scale in (1.5, 2.0, 3.0, 1.0, 4.0):
+        for sgn in (side, -side):
+            q = entry + sgn * scale * run_out * n
+            if not transits.visible(q, entry)[0]:
+                continue
+            try:
+                way = transits.polyline(origin, q)
+            except PlannerGeometryError:
+                continue
+            if _fits(np.stack([origin, *way, q, entry, start]), limits):
+                return [*way, q]
+    return None
 
 
 def on_line(lines: SurveyLines, visit: Visit, xy_m, heading_rad: float | None, run_out: float) -> bool:
@@ -279,15 +309,23 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
         else:
             if prev is not None:
                 pts[-1], entry = _square_ends(pts[-1], entry, exit_ - entry, pts[-1] - pts[-2], transits)
+            lim = limits or VehicleLimits()
             way = transits.polyline(pts[-1], entry)
             if len(pts) >= 2 and prev is not None:  # leaving a line: the mirror image of arriving
                 target = way[0] if len(way) else entry
-                dep = _approach(target, pts[-1], pts[-2] - pts[-1], run_out, transits, limits or VehicleLimits())
+                dep = _approach(target, pts[-1], pts[-2] - pts[-1], run_out, transits, lim)
+                if dep is None:  # no room after the run-out: turn off square
+                    square = _square_in(entry, pts[-1], pts[-2] - pts[-1], run_out, transits, lim)
+                    dep = square[-1:] if square else []
                 if dep:
                     pts.extend(dep[::-1])
                     way = transits.polyline(pts[-1], entry)
+            arrive = _approach(way[-1] if len(way) else pts[-1], entry, exit_ - entry, run_out, transits, lim)
+            if arrive is None:  # no room before the run-in: come in square (the transit re-routed)
+                square = _square_in(pts[-1], entry, exit_ - entry, run_out, transits, lim)
+                way, arrive = (np.asarray(square), []) if square else (way, [])
             pts.extend(way)
-            pts.extend(_approach(pts[-1], entry, exit_ - entry, run_out, transits, limits or VehicleLimits()))
+            pts.extend(arrive)
             if np.hypot(*(pts[-1] - entry)) > 1e-6:
                 pts.append(entry)
             start_idx = len(pts)

@@ -124,6 +124,34 @@ def test_fixed_areas_with_an_island_or_a_bay_are_covered(kind):
     assert plan.lower_bound_s <= plan.makespan_s <= plan.equal_split_s
 
 
+@pytest.mark.parametrize("n_boats", [2, 4])
+def test_area_with_two_islands_plans_every_line_once_inside_the_water(n_boats):
+    # Lines end a run-out plus the clearance short of each island, pointing at it: the boat
+    # turns off square (no room ahead) and comes in square to the piece beyond the island.
+    rect = box(0.0, 0.0, 1200.0, 500.0)
+    isles = Point(400.0, 250.0).buffer(60.0).union(Point(850.0, 200.0).buffer(40.0))
+    water = rect.buffer(MARGIN + 20.0).difference(isles)
+    area = rect.difference(isles.buffer(MARGIN + 1.0))
+    assert len(list(area.interiors)) == 2 and len(list(water.interiors)) == 2
+    ring = area.buffer(MARGIN + 12.0).exterior
+    boats = [Boat(k + 1, tuple(ring.interpolate(0.05 + 0.9 * k / (n_boats - 1), normalized=True).coords[0]))
+             for k in range(n_boats)]
+    lines = plan_lines(area, 40.0, 0.1, water=water)
+    assert len(lines) == 35  # rows cut in two or three by the islands, infill lines at their sides
+    plan = allocate(lines, boats, water)
+    assert sorted(v.line for b in plan.boats for v in b.visits) == list(range(len(lines)))
+    for b in plan.boats:
+        assert b.path is not None
+        check_geofence(b.path, water)  # raises if the path leaves the water (onto an island)
+        v = b.path.speed_mps
+        assert np.all(np.abs(b.path.curvature_1pm) * v**2 <= LIMITS.lateral_accel_mps2 * (1 + 1e-9))
+        assert np.all(np.diff(b.t_start_s) >= 0) and np.all(b.t_end_s > b.t_start_s)
+    cover = shapely.union_all([swath_footprint(np.column_stack([b.path.x_m, b.path.y_m]), lines.swath_m,
+                                               b.path.curvature_1pm) for b in plan.boats])
+    assert coverage_fraction(area, cover) >= 0.999
+    assert plan.lower_bound_s <= plan.makespan_s <= plan.equal_split_s
+
+
 def test_swath_spacing_and_direction():
     assert swath_from_depth_m(10.0, math.radians(120.0)) == pytest.approx(2 * 10 * math.tan(math.radians(60)))
     assert line_spacing_m(50.0, 0.2) == pytest.approx(40.0)
