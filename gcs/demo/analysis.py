@@ -27,7 +27,12 @@ if TYPE_CHECKING:
 
 
 def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """The fused states the GCS wrote (``oceano.state/1`` lines of states.jsonl), per vessel, as arrays."""
+    """The fused states the GCS wrote (``oceano.state/1`` lines of states.jsonl), per vessel, as arrays.
+
+    Per vessel: ``t_s``, ``x_m``, ``y_m``, ``sigma_pos_m``, ``wall_s`` (arrays), ``last`` (the last
+    payload) and ``finished_t_s``, the vessel's time of the first state that says its mission
+    finished (NaN if none did).
+    """
     rows: dict[int, list[dict]] = {}
     for line in path.read_text().splitlines():
         try:
@@ -41,6 +46,8 @@ def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
         out[sysid] = {k: np.array([p[k] for p in ps], dtype=float) for k in ("t_s", "x_m", "y_m", "sigma_pos_m")}
         out[sysid]["wall_s"] = np.array([p.get("wall_s", np.nan) for p in ps], dtype=float)
         out[sysid]["last"] = ps[-1]
+        done = [p["t_s"] for p in ps if (p.get("mission") or {}).get("finished")]
+        out[sysid]["finished_t_s"] = float(done[0]) if done else math.nan
     return out
 
 
@@ -116,6 +123,22 @@ def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray])
     tx = np.interp(track["t_s"], truth["t_s"], truth["x_m"])
     ty = np.interp(track["t_s"], truth["t_s"], truth["y_m"])
     return np.hypot(track["x_m"] - tx, track["y_m"] - ty)
+
+
+def mission_cross_track_m(truth: dict[str, np.ndarray], path: dict[str, np.ndarray],
+                          finished_t_s: float = math.nan) -> np.ndarray:
+    """Cross-track error (m) of the true track from the planned path over the whole mission:
+    from the boat's first true sample (it lies at the path's start until it holds its first
+    window) to ``finished_t_s`` (its own clock, s), when its mission ended. After that the boat
+    holds station at the path's end, drifting inside its hold radius (3 m) while the others
+    finish: that is not following the path, and it made up most of the "cross-track" error of
+    the demo's whole run once the start was planned from the boats' poses (issue 15). NaN
+    ``finished_t_s`` (never finished): the whole track.
+    """
+    t = np.asarray(truth["t_s"], float)
+    keep = t <= finished_t_s if math.isfinite(finished_t_s) else np.ones(t.shape, bool)
+    return cross_track_error(np.asarray(truth["x_m"])[keep], np.asarray(truth["y_m"])[keep],
+                             path["x_m"], path["y_m"])
 
 
 def lost_spans(t_s: np.ndarray, interval_s: float | None = None, tolerance: float = 1.5) -> list[tuple[float, float]]:
@@ -249,9 +272,11 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finis
                     b[key] = _rmse(position_error_m(g, tr))
             path = paths.get(sysid)
             if path is not None:
-                xte = cross_track_error(tr["x_m"], tr["y_m"], path["x_m"], path["y_m"])
+                xte = mission_cross_track_m(tr, path, s["finished_t_s"])
                 b["cross_track_rms_m"] = _rmse(xte)
                 b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
+                if math.isfinite(s["finished_t_s"]):
+                    b["finished_t_s"] = round(s["finished_t_s"], 2)
         out["boats"][str(sysid)] = b
     for name in ("link.json", "link_std.json"):
         report = _read_json(cfg.out / name)
