@@ -39,7 +39,7 @@ from dialect._generated import oceano as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
-from planner import VehicleLimits, load_mission, plan_path
+from planner import VehicleLimits, load_mission
 from planner.errors import PlannerError
 
 from ..fusion import FusedState, Fusion, report_interval_s
@@ -475,7 +475,7 @@ class GcsCore(Replanning):
         wps = paths.join(v, np.asarray(waypoints_xy_m, float), self.config.join_distance_m)
         paths.check_extent(vid, wps, spacing, closed, self.config)
         try:
-            path = plan_path(wps, limits or self.config.limits, spacing_m=spacing, closed=closed)
+            path = paths.plan_from_pose(v, wps, limits or self.config.limits, spacing, closed)
         except PlannerError as exc:
             raise CommandError(f"vessel {vid}: mission cannot be flown: {exc}", "assign", "waypoints") from exc
         paths.check_path(vid, path, self.config, geofence)
@@ -496,7 +496,7 @@ class GcsCore(Replanning):
         wps = paths.join(v, np.column_stack((x, y)) + np.asarray(offset_m, float), self.config.join_distance_m)
         paths.check_extent(vid, wps, self.config.spacing_m, mission.closed, self.config)
         try:
-            path = plan_path(wps, mission.limits, spacing_m=self.config.spacing_m, closed=mission.closed)
+            path = paths.plan_from_pose(v, wps, mission.limits, self.config.spacing_m, mission.closed)
         except PlannerError as exc:
             raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}", "assign",
                                "mission") from exc

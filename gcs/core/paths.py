@@ -3,8 +3,8 @@
 Waypoints are refused before planning when the wire cannot code them or the path would be
 longer than the configured limits (the planner's work grows with the path's length over its
 spacing); the planned path is refused outside the dialect's range, over the point limit or
-outside a geofence. :func:`join` starts a plan from where the vessel is, and
-:func:`wire_points` turns a planned path into the sub-waypoints the uplinks carry. Every
+outside a geofence. :func:`join` starts a plan from where the vessel is, :func:`plan_from_pose`
+plans it leaving the way the vessel points, and :func:`wire_points` turns a planned path into the sub-waypoints the uplinks carry. Every
 refusal is a :class:`~gcs.core.commands.CommandError` naming the vessel and the field.
 """
 
@@ -12,14 +12,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner import GeoOrigin
+from planner import GeoOrigin, VehicleLimits, plan_path
 from planner.errors import PlannerError
+from planner.start import start_from_pose
 
 from .commands import MAX_OFFSET_M, CommandError
 from .model import CoreConfig, Vessel
 
 #: The dialect codes positions within ±20 971.51 m of the origin: a planned point outside is refused.
 MAX_POSITION_M = 20_971.0
+#: A fused heading less certain than this (1 sigma, rad) is not planned from (no compass yet).
+START_HEADING_SIGMA_RAD = 0.2
 
 
 def check_extent(vid: int, wps: np.ndarray, spacing_m: float, closed: bool, c: CoreConfig) -> None:
@@ -84,6 +87,36 @@ def join(v: Vessel, waypoints: np.ndarray, join_distance_m: float) -> np.ndarray
     return np.vstack((here, waypoints))
 
 
+def plan_from_pose(v: Vessel, waypoints: np.ndarray, limits: VehicleLimits, spacing_m: float,
+                   closed: bool = False):
+    """Plan ``waypoints`` (the first where the vessel is: :func:`join`) leaving the way it points.
+
+    A path that began on another heading than the boat's asks it to turn on the spot; it
+    cannot, and sails metres off the path while it turns (issue 15: 4.6-5.2 m in the demo's
+    first 15 s, the boats lying east with their path leaving south-west). So the first leg
+    leaves along the fused heading and a planned turn within ``limits``
+    (:func:`planner.start.start_from_pose`) brings it onto the path. Planned as given instead:
+    a closed loop (the turn would become part of every lap), a vessel whose heading is not
+    known to :data:`START_HEADING_SIGMA_RAD`, and a start the turn does not fit (a next
+    waypoint too close for it: :class:`~planner.errors.PlannerError` from the planner).
+
+    Raises
+    ------
+    PlannerError
+        The waypoints as given cannot be planned.
+    """
+    f = v.fused
+    if (f is not None and not closed and waypoints.ndim == 2 and len(waypoints) >= 2
+            and np.isfinite(f.heading_rad) and f.sigma_heading_rad <= START_HEADING_SIGMA_RAD):
+        posed = start_from_pose(waypoints, float(f.heading_rad), limits)
+        if len(posed) > len(waypoints):
+            try:
+                return plan_path(posed, limits, spacing_m=spacing_m, closed=closed)
+            except PlannerError:
+                pass  # the turn does not fit before the next waypoint: plan the path as given
+    return plan_path(waypoints, limits, spacing_m=spacing_m, closed=closed)
+
+
 def wire_points(path) -> np.ndarray:
     """The (M, 3) sub-waypoints (x m, y m, speed m/s) an uplink carries of a planned path."""
     points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
@@ -94,4 +127,5 @@ def wire_points(path) -> np.ndarray:
     return points
 
 
-__all__ = ["MAX_POSITION_M", "check_extent", "check_path", "join", "same_frame", "wire_points"]
+__all__ = ["MAX_POSITION_M", "START_HEADING_SIGMA_RAD", "check_extent", "check_path", "join", "plan_from_pose",
+           "same_frame", "wire_points"]
