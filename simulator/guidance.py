@@ -13,6 +13,10 @@ cross-track error ``e`` and a lookahead ``Δ`` proportional to speed, minus the 
 leave a steady offset; the yaw-rate reference is ``v κ`` with the curvature taken a short
 preview ahead, so that the heading loop is already turning when the turn begins.
 
+A boat nearly at rest and pointing far from its heading reference turns on the spot first (a
+pivot turn, as ArduPilot Rover's ``WP_PIVOT_ANGLE``), so that it does not set off across the
+path while it turns.
+
 Failsafe, as ArduPilot's ``FS_GCS_TIMEOUT``: once a GCS heartbeat has been heard, silence
 for longer than ``gcs_timeout_s`` sets :attr:`Progress.failsafe`; the boat finishes the
 sub-waypoints it holds and then holds station at the last one. When heartbeats return the
@@ -66,6 +70,12 @@ class GuidanceParams:
         Distance at which a re-approach ends and the boat drifts again (m).
     hold_speed_mps : float
         Top speed of a re-approach (m/s).
+    pivot_angle_rad, pivot_done_rad, pivot_speed_mps : float
+        Pivot turn, as ArduPilot Rover's ``WP_PIVOT_ANGLE``: a boat slower over ground than
+        ``pivot_speed_mps`` whose heading is more than ``pivot_angle_rad`` off its heading
+        reference turns on the spot (speed reference 0) until it is within
+        ``pivot_done_rad``. A boat that sets off pointing elsewhere (resuming after a hold
+        that turned it towards home, say) sails metres off the path while it turns at speed.
     """
 
     lookahead_min_m: float = 3.0
@@ -79,12 +89,19 @@ class GuidanceParams:
     hold_radius_m: float = 3.0
     hold_arrive_m: float = 0.8
     hold_speed_mps: float = 0.8
+    pivot_angle_rad: float = float(np.radians(60.0))
+    pivot_done_rad: float = float(np.radians(10.0))
+    pivot_speed_mps: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("lookahead_min_m", "crab_tau_s", "gcs_timeout_s", "hold_radius_m",
-                     "hold_arrive_m", "hold_speed_mps"):
+                     "hold_arrive_m", "hold_speed_mps", "pivot_done_rad", "pivot_speed_mps"):
             if not getattr(self, name) > 0:
                 raise SimulatorParameterError(f"GuidanceParams.{name} = {getattr(self, name)!r}: must be > 0")
+        if not self.pivot_done_rad < self.pivot_angle_rad:
+            raise SimulatorParameterError(
+                f"GuidanceParams.pivot_done_rad = {self.pivot_done_rad!r}: must be < "
+                f"pivot_angle_rad = {self.pivot_angle_rad!r}")
         if not self.hold_arrive_m < self.hold_radius_m:
             raise SimulatorParameterError(
                 f"GuidanceParams.hold_arrive_m = {self.hold_arrive_m!r}: must be < "
@@ -191,6 +208,7 @@ class PathFollower:
         self._hold_heading = 0.0
         self._hold_approach = False
         self._commanded_hold = False
+        self._pivoting = False
 
     # -- window -------------------------------------------------------------------------
     def load_window(
@@ -429,6 +447,13 @@ class PathFollower:
             self._e_int = float(np.clip(self._e_int + e * dt, -lim, lim))
         e_eff = e + p.integral_gain_1ps * self._e_int
         heading_ref = wrap_angle(chi + np.arctan2(-e_eff, delta) - self._crab)
+        off = abs(float(wrap_angle(heading_ref - heading)))
+        if self._pivoting:
+            self._pivoting = off > p.pivot_done_rad
+        else:
+            self._pivoting = off > p.pivot_angle_rad and float(np.hypot(vel[0], vel[1])) < p.pivot_speed_mps
+        if self._pivoting:
+            return GuidanceOutput(0.0, heading_ref, 0.0, e, Mode.FOLLOW)
         return GuidanceOutput(speed_ref, heading_ref, v_along * kappa, e, Mode.FOLLOW)
 
     def _station(self, pos: np.ndarray, heading: float) -> GuidanceOutput:

@@ -136,3 +136,23 @@ def test_a_refused_window_leaves_the_held_path_untouched():
     assert f.progress == before
     out = f.update(0.0, np.array([1.0, 0.5]), np.array([2.0, 0.0]), 0.0)  # still follows (no crash)
     assert out.speed_mps > 0
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_boat_at_rest_pointing_away_turns_on_the_spot_before_it_sets_off(seed):
+    """Heading 163° off its path (a hold that turned it towards home, say): it pivots first."""
+    xs = np.arange(0.0, 61.0, 1.0)
+
+    def worst(params):
+        fleet = Fleet(1, seed=seed, guidance=params, x0=np.array([[0.0, 0.0, 0.0, np.pi - 0.3, 0.0]]))
+        fol = fleet.followers[0]
+        fol.load_window(1, 0, xs, np.zeros_like(xs), np.full(xs.size, 2.0))
+        while not fol.progress.finished and fleet.t_s < 80.0:
+            fleet.step()
+        assert fol.progress.finished
+        log = fleet.log.boat(0)
+        return float(cross_track_error(log.x_m, log.y_m, xs, np.zeros_like(xs)).max())
+
+    # Turning at speed, as before the pivot: 5.5 m off the path; pivoting: 0.3-0.5 m.
+    assert worst(GuidanceParams(pivot_angle_rad=10.0, pivot_done_rad=0.2)) > 4.0
+    assert worst(GuidanceParams()) < 0.8
