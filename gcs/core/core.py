@@ -475,11 +475,11 @@ class GcsCore(Replanning):
         wps = paths.join(v, np.asarray(waypoints_xy_m, float), self.config.join_distance_m)
         paths.check_extent(vid, wps, spacing, closed, self.config)
         try:
-            path = paths.plan_from_pose(v, wps, limits or self.config.limits, spacing, closed)
+            path, note = paths.plan_from_pose(v, wps, limits or self.config.limits, spacing, closed,
+                                              lambda p: paths.check_path(vid, p, self.config, geofence))
         except PlannerError as exc:
             raise CommandError(f"vessel {vid}: mission cannot be flown: {exc}", "assign", "waypoints") from exc
-        paths.check_path(vid, path, self.config, geofence)
-        return self._install(v, path)
+        return self._install(v, path, note)
 
     def assign_mission_file(self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
                             ) -> list[Action]:
@@ -495,19 +495,19 @@ class GcsCore(Replanning):
         x, y = to_local(lat, lon, self.config.origin)
         wps = paths.join(v, np.column_stack((x, y)) + np.asarray(offset_m, float), self.config.join_distance_m)
         paths.check_extent(vid, wps, self.config.spacing_m, mission.closed, self.config)
-        try:
-            path = paths.plan_from_pose(v, wps, mission.limits, self.config.spacing_m, mission.closed)
-        except PlannerError as exc:
-            raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}", "assign",
-                               "mission") from exc
         fence = None
         if mission.geofence is not None and offset_m == (0.0, 0.0) and paths.same_frame(mission.origin,
                                                                                         self.config.origin):
             fence = mission.geofence  # the mission's own water, when it is in the fleet's frame
-        paths.check_path(vid, path, self.config, fence)
-        return self._install(v, path)
+        try:
+            path, note = paths.plan_from_pose(v, wps, mission.limits, self.config.spacing_m, mission.closed,
+                                              lambda p: paths.check_path(vid, p, self.config, fence))
+        except PlannerError as exc:
+            raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}", "assign",
+                               "mission") from exc
+        return self._install(v, path, note)
 
-    def _install(self, v: Vessel, path) -> list[Action]:
+    def _install(self, v: Vessel, path, note: str | None = None) -> list[Action]:
         points = paths.wire_points(path)
         pid = self._new_path_id(v)
         v.path = mission_type(v.kind).plan(v.sysid, pid, points, self.config.missions)
@@ -515,7 +515,7 @@ class GcsCore(Replanning):
         v.path_payload = self.payloads.path(v, path, pid, len(points))
         return [Publish("path", v.vid, v.path_payload),
                 Notice("info", f"{v.name}: path {pid}, {len(points)} sub-waypoints, "
-                               f"{path.length_m:.0f} m", v.vid)]
+                               f"{path.length_m:.0f} m" + (f"; {note}" if note else ""), v.vid)]
 
     def _new_path_id(self, v: Vessel) -> int:
         """A path id this vessel has never held: the fleet's counter, past the vessel's own."""

@@ -4,15 +4,17 @@ Waypoints are refused before planning when the wire cannot code them or the path
 longer than the configured limits (the planner's work grows with the path's length over its
 spacing); the planned path is refused outside the dialect's range, over the point limit or
 outside a geofence. :func:`join` starts a plan from where the vessel is, :func:`plan_from_pose`
-plans it leaving the way the vessel points, and :func:`wire_points` turns a planned path into the sub-waypoints the uplinks carry. Every
-refusal is a :class:`~gcs.core.commands.CommandError` naming the vessel and the field.
+plans it leaving the way the vessel points, and :func:`wire_points` turns a planned path into
+the sub-waypoints the uplinks carry. Every refusal is a :class:`~gcs.core.commands.CommandError` naming the vessel and the field.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from planner import GeoOrigin, VehicleLimits, plan_path
+from planner import GeoOrigin, PlannedPath, VehicleLimits, plan_path
 from planner.errors import PlannerError
 from planner.start import start_from_pose
 
@@ -88,33 +90,45 @@ def join(v: Vessel, waypoints: np.ndarray, join_distance_m: float) -> np.ndarray
 
 
 def plan_from_pose(v: Vessel, waypoints: np.ndarray, limits: VehicleLimits, spacing_m: float,
-                   closed: bool = False):
+                   closed: bool = False, check: Callable[[PlannedPath], None] | None = None
+                   ) -> tuple[PlannedPath, str | None]:
     """Plan ``waypoints`` (the first where the vessel is: :func:`join`) leaving the way it points.
 
     A path that began on another heading than the boat's asks it to turn on the spot; it
     cannot, and sails metres off the path while it turns (issue 15: 4.6-5.2 m in the demo's
     first 15 s, the boats lying east with their path leaving south-west). So the first leg
     leaves along the fused heading and a planned turn within ``limits``
-    (:func:`planner.start.start_from_pose`) brings it onto the path. Planned as given instead:
-    a closed loop (the turn would become part of every lap), a vessel whose heading is not
-    known to :data:`START_HEADING_SIGMA_RAD`, and a start the turn does not fit (a next
-    waypoint too close for it: :class:`~planner.errors.PlannerError` from the planner).
+    (:func:`planner.start.start_from_pose`) brings it onto the path. ``check`` (raising
+    :class:`CommandError`, e.g. :func:`check_path`) is run on the path returned.
+
+    Planned as given instead: a closed loop (the turn would become part of every lap), a
+    vessel whose heading is not known to :data:`START_HEADING_SIGMA_RAD`, and a start turn
+    that does not fit (the next waypoint too close for it, or the turn refused by ``check``:
+    outside a geofence, say); the second item then says why, for the operator.
 
     Raises
     ------
     PlannerError
         The waypoints as given cannot be planned.
+    CommandError
+        From ``check``, on the path as given.
     """
-    f = v.fused
+    f, note = v.fused, None
     if (f is not None and not closed and waypoints.ndim == 2 and len(waypoints) >= 2
             and np.isfinite(f.heading_rad) and f.sigma_heading_rad <= START_HEADING_SIGMA_RAD):
         posed = start_from_pose(waypoints, float(f.heading_rad), limits)
         if len(posed) > len(waypoints):
             try:
-                return plan_path(posed, limits, spacing_m=spacing_m, closed=closed)
-            except PlannerError:
-                pass  # the turn does not fit before the next waypoint: plan the path as given
-    return plan_path(waypoints, limits, spacing_m=spacing_m, closed=closed)
+                path = plan_path(posed, limits, spacing_m=spacing_m, closed=closed)
+                if check is not None:
+                    check(path)
+                return path, None
+            except (PlannerError, CommandError) as exc:
+                note = f"the path leaves on the bearing to its first waypoint, not the vessel's heading ({exc})"
+    path = plan_path(waypoints, limits, spacing_m=spacing_m, closed=closed)
+    if check is not None:
+        check(path)
+    return path, note
 
 
 def wire_points(path) -> np.ndarray:

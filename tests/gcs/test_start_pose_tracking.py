@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from gcs.core import CoreConfig, GcsCore, Publish
+from gcs.core import CoreConfig, GcsCore, Notice, Publish
 from gcs.demo.analysis import mission_cross_track_m
 from gcs.sitl.harness import Harness
 from planner import GeoOrigin
@@ -59,3 +59,23 @@ def test_the_mission_cross_track_ends_where_the_mission_ends() -> None:
     assert mission_cross_track_m(truth, path, 2.0).max() == 0.2
     assert mission_cross_track_m(truth, path).max() == cross_track_error(truth["x_m"], truth["y_m"],
                                                                          path["x_m"], path["y_m"]).max() == 2.5
+
+
+def test_a_start_turn_outside_the_geofence_falls_back_to_the_bearing_and_says_so() -> None:
+    from shapely.geometry import box
+
+    core = GcsCore(CoreConfig(origin=ORIGIN))
+    sim = SimFleet(1, ORIGIN, seed=4)  # at rest at (0, 0) m, heading east
+    h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.0), seed=4), keep_states=False)
+    while h.t_s < 10.0 and (1 not in core.vessels or core.vessels[1].fused is None):
+        h.run(0.1)
+    wps = np.array([[-30.0, -36.0], [-30.0, -80.0]])
+    posed = core.assign_path(1, wps)
+    assert not [a for a in posed if isinstance(a, Notice) and "heading" in a.text]
+    # The water ends 2 m east of the boat: a turn from its heading (east) would leave it.
+    actions = core.assign_path(1, wps, geofence=box(-200.0, -200.0, 2.0, 200.0))
+    payload = next(a.payload for a in actions if isinstance(a, Publish) and a.what == "path")
+    assert max(payload["x_m"]) < 2.0
+    bearing = math.atan2(payload["y_m"][1] - payload["y_m"][0], payload["x_m"][1] - payload["x_m"][0])
+    assert abs(bearing - math.atan2(-36.0, -30.0)) < 0.1
+    assert [a for a in actions if isinstance(a, Notice) and "not the vessel's heading" in a.text]
