@@ -83,9 +83,9 @@ def _written(lines: list[str]) -> list[Path]:
 
 def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    # 100 simulated s: on a loaded machine the first states may come 40 s in, and the lines
-    # still come every 10 simulated s after that.
-    proc = _popen(["demo", "--boats", "1", "--speed", "10", "--duration", "100", "--consoles", "0",
+    # 200 simulated s: on a loaded machine the first states may come 90 s in (the boat joins on a
+    # wall clock ten times faster), and the lines still come every 10 simulated s after that.
+    proc = _popen(["demo", "--boats", "1", "--speed", "10", "--duration", "200", "--consoles", "0",
                    "--out", str(out), "--zenoh-port", str(free_tcp_port())])
     try:
         lines = _Reader(proc).rest(180.0)
@@ -93,19 +93,19 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
     finally:
         _stop(proc)
     progress = [line for line in lines if _progress_line(line)]
-    assert len(progress) >= 3, lines  # about one per 10 simulated s of the 100
-    assert proc.returncode == 1, lines  # the mission takes longer than 100 s: not finished
+    assert len(progress) >= 3, lines  # about one per 10 simulated s of the 200
+    assert proc.returncode == 1, lines  # the mission takes longer than 200 s: not finished
     files = _written(lines)
     assert out / "summary.json" in files and out / "tracks.png" in files
     assert all(f.exists() for f in files)
     assert any(line.startswith("boat 1 (oceano): mission not done") for line in lines), lines
     summary = json.loads((out / "summary.json").read_text())
     # --duration is simulated seconds, and the summary says how many ran.
-    assert summary["ended"] == "time" and 90.0 <= summary["simulated_s"] <= 115.0, summary["simulated_s"]
+    assert summary["ended"] == "time" and 190.0 <= summary["simulated_s"] <= 215.0, summary["simulated_s"]
     link = summary["link"]  # in simulated seconds, next to the real radio
     assert link["capacity_bytes_per_s"] == 960.0 and link["baud"] == 9600
     assert 0 < link["throughput_bytes_per_s"] < 960.0
-    assert 80.0 <= link["elapsed_s"] <= 160.0
+    assert 180.0 <= link["elapsed_s"] <= 260.0
 
 
 def test_ctrl_c_on_the_demo_still_writes_the_summary(tmp_path: Path) -> None:

@@ -91,8 +91,18 @@ def session(tmp_path_factory):
             lat, lon = to_geodetic(np.array([GOAL_M[0]]), np.array([GOAL_M[1]]), ORIGIN)
             mp.send(f"guided {float(lat[0]):.7f} {float(lon[0]):.7f} 0")
             mp.expect(r"DO_REPOSITION: ACCEPTED")
-            steps["goal"] = _wait_for(out, lambda p: p.get("mission", {}).get("path_id", 0) >= 2
-                                      and p["mission"]["finished"] and p["speed_mps"] < 0.3)
+            # The path ends at cruise speed (the planner's speed profile): the boat runs a few metres
+            # past the point and station-keeps back onto it; judged once it has settled.
+            finished_at: dict[str, float] = {}
+
+            def settled(p: dict) -> bool:
+                m = p.get("mission", {})
+                if not (m.get("path_id", 0) >= 2 and m["finished"]):
+                    return False
+                finished_at.setdefault("t_s", p["t_s"])
+                return p["t_s"] >= finished_at["t_s"] + 15.0 and p["speed_mps"] < 0.3
+
+            steps["goal"] = _wait_for(out, settled)
         finally:
             mp.close()
     steps["text"] = mp.text()

@@ -174,9 +174,11 @@ def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path:
 
     try:
         end = time.monotonic() + 20
+        warmups = 0
         while not published(9) and time.monotonic() < end:  # a warm-up boat until the GCS listens
             assert proc.poll() is None, proc.communicate()[1]
             _send_batches(("127.0.0.1", port), 1, 0.2, sysid=9)
+            warmups += 1
         sent = _send_batches(("127.0.0.1", port), 20, 0.1)
         end = time.monotonic() + 10
         while published(1) < sent and time.monotonic() < end:
@@ -190,7 +192,8 @@ def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path:
     assert proc.returncode == 0, err
     s = json.loads(summary.read_text())
     assert published(1) == sent == 100  # every sample of the boat fused and published
-    assert s["stats"]["published"]["state"] == s["core"]["samples"] >= 100
+    # The warm-up boat sends the same five samples each time: fused once, the repeats are not news.
+    assert s["stats"]["published"]["state"] == 105 and 105 <= s["core"]["samples"] <= 100 + 5 * warmups
     assert s["tlog"]["records"] == 0 and s["tlog"]["frames_dropped"] >= s["stats"]["datagrams"] >= 21
     assert s["tlog"]["errors"]["ENOSPC"] >= 2
     assert err.count("No space left on device") == 1  # logged once, not once per frame
