@@ -97,6 +97,12 @@ class MissionBook:
         return PathRecord(self.path_id, self.points, self.held_first, self.held_end, self.current_index, payload)
 
 
+#: :meth:`PathUplink.start_near`: how far from the path (m) and how far along it (points) a
+#: vessel may be for its first window to start where it is.
+START_NEAR_REACH_M = 6.0
+START_NEAR_SEARCH_POINTS = 150
+
+
 class PathUplink(MissionBook):
     """Keeps a window of a planned path on one vessel ahead of its progress.
 
@@ -145,6 +151,7 @@ class PathUplink(MissionBook):
         self.refusals = 0
         self.acks_clamped = 0  # reports past the path's end, taken only up to it
         self.lowest_index_sent: int | None = None  # in this process: a restart must not go below what was held
+        self.points_skipped = 0  # behind a moving vessel before its first window (start_near)
 
     @classmethod
     def plan(cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings) -> PathUplink:
@@ -162,6 +169,46 @@ class PathUplink(MissionBook):
         up.windows_acked = 1 if record.held_end > record.held_first else 0
         return up
 
+    def start_near(self, x_m: float, y_m: float, *, reach_m: float = START_NEAR_REACH_M,
+                   search_points: int = START_NEAR_SEARCH_POINTS) -> int:
+        """Before the vessel holds any of this path, start it where the vessel already is.
+
+        A path replanned for a moving vessel (a survey's lines moved, a command) begins at
+        the pose it was planned from; its first window can reach the boat many seconds later
+        (the GCS slot is shared, frames are lost), by when the boat has sailed tens of metres
+        on along it (30 m in the survey demo). A window wholly behind the boat leaves it
+        nothing ahead: it stops and turns back for the window's end. So, while nothing of the
+        path is acknowledged, the first window starts at the sub-waypoint just behind the
+        vessel's fused position ``x_m``, ``y_m`` (local ENU, m) when that position lies within
+        ``reach_m`` of the path's first ``search_points`` points past the start. Returns the
+        points skipped (0: the path starts as planned); an outstanding first window is
+        rebuilt from there, keeping its retries.
+        """
+        if self.windows_acked or self.held_end != self.held_first:
+            return 0
+        first = self.held_first
+        seg = self.points[first:min(first + search_points, self.total), :2]
+        if len(seg) < 3:
+            return 0
+        d = np.hypot(seg[:, 0] - x_m, seg[:, 1] - y_m)
+        j = int(np.argmin(d))
+        if d[j] > reach_m:
+            return 0
+        if 0 < j < len(seg) - 1:  # past point j along the path: start there, else at the one before
+            t = seg[j + 1] - seg[j - 1]
+            j -= int(float(np.dot(np.array([x_m, y_m]) - seg[j], t)) < 0.0)
+        if j < 2:  # at the start (where a path planned from the pose begins): as planned
+            return 0
+        k = first + j
+        self.held_first = self.held_end = self.current_index = k
+        self.points_skipped += j
+        if self._outstanding is not None:
+            n = len(self._outstanding.points)
+            end = min(k + n, self.total)
+            self._outstanding = PathWindow(self.sysid, self.path_id, k, self.points[k:end],
+                                           WINDOW_NEW_PATH | (WINDOW_LAST if end == self.total else 0))
+        return j
+
     @property
     def total(self) -> int:
         return len(self.points)
@@ -172,7 +219,8 @@ class PathUplink(MissionBook):
         return self.held_end >= self.total and self.current_index >= self.total - 1
 
     def details(self) -> dict:
-        return {}
+        """``points_skipped``: sub-waypoints behind a moving vessel left out of its first window."""
+        return {"points_skipped": self.points_skipped}
 
     def next_frame(self, now_s: float, cycle_s: float, airtime_s: float, max_points: int | None = None
                    ) -> tuple[PathWindow | None, list[UplinkFailed]]:

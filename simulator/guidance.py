@@ -17,12 +17,20 @@ A boat nearly at rest and pointing far from its heading reference turns on the s
 pivot turn, as ArduPilot Rover's ``WP_PIVOT_ANGLE``), so that it does not set off across the
 path while it turns.
 
+The speed reference is capped so that the boat can stop at the last sub-waypoint it holds
+(``v ≤ √(2 a d)`` at ``d`` metres from it, as ArduPilot Rover slows for its last waypoint with
+``ATC_DECEL_MAX``): at the end of a path, and where the next window is late, it arrives slowly
+and stops there instead of running past at cruise speed and looping back (seen as a 6 m swing
+off the path in a survey demo whose windows were late after a reallocation). With windows on
+time the held end is tens of metres ahead and the cap never binds.
+
 Failsafe, as ArduPilot's ``FS_GCS_TIMEOUT``: once a GCS heartbeat has been heard, silence
 for longer than ``gcs_timeout_s`` sets :attr:`Progress.failsafe`; the boat finishes the
 sub-waypoints it holds and then holds station at the last one. When heartbeats return the
 failsafe clears, and a newly loaded window is followed again. Holding station lets the
 boat drift inside ``hold_radius_m`` with thrust off and re-approaches the hold point when
-it drifts out.
+it drifts out; a boat that has just passed the last sub-waypoint it holds drifts from there
+(a commanded hold approaches its point first).
 """
 
 from __future__ import annotations
@@ -70,6 +78,11 @@ class GuidanceParams:
         Distance at which a re-approach ends and the boat drifts again (m).
     hold_speed_mps : float
         Top speed of a re-approach (m/s).
+    stop_decel_mps2 : float
+        Deceleration the speed reference allows for stopping at the last held sub-waypoint
+        (m/s²); the cap is ``max(√(2 a d), stop_creep_mps)`` at ``d`` metres from it.
+    stop_creep_mps : float
+        Speed the cap leaves near the end, so that the boat reaches it (m/s).
     pivot_angle_rad, pivot_done_rad, pivot_speed_mps : float
         Pivot turn, as ArduPilot Rover's ``WP_PIVOT_ANGLE``: a boat slower over ground than
         ``pivot_speed_mps`` whose heading is more than ``pivot_angle_rad`` off its heading
@@ -89,13 +102,16 @@ class GuidanceParams:
     hold_radius_m: float = 3.0
     hold_arrive_m: float = 0.8
     hold_speed_mps: float = 0.8
+    stop_decel_mps2: float = 0.25
+    stop_creep_mps: float = 0.3
     pivot_angle_rad: float = float(np.radians(60.0))
     pivot_done_rad: float = float(np.radians(10.0))
     pivot_speed_mps: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("lookahead_min_m", "crab_tau_s", "gcs_timeout_s", "hold_radius_m",
-                     "hold_arrive_m", "hold_speed_mps", "pivot_done_rad", "pivot_speed_mps"):
+                     "hold_arrive_m", "hold_speed_mps", "stop_decel_mps2", "stop_creep_mps",
+                     "pivot_done_rad", "pivot_speed_mps"):
             if not getattr(self, name) > 0:
                 raise SimulatorParameterError(f"GuidanceParams.{name} = {getattr(self, name)!r}: must be > 0")
         if not self.pivot_done_rad < self.pivot_angle_rad:
@@ -343,11 +359,13 @@ class PathFollower:
         if self._x.size and not self._finished:
             self.mode = Mode.FOLLOW
 
-    def _enter_hold(self, xy: np.ndarray, heading_rad: float) -> None:
+    def _enter_hold(self, xy: np.ndarray, heading_rad: float, approach: bool = True) -> None:
+        """Hold station at ``xy``; ``approach``: sail to it first (else drift until the boat is
+        ``hold_radius_m`` from it)."""
         self.mode = Mode.HOLD
         self._hold_xy = np.asarray(xy, float).copy()
         self._hold_heading = float(heading_rad)
-        self._hold_approach = True
+        self._hold_approach = approach
 
     @property
     def failsafe(self) -> bool:
@@ -430,12 +448,17 @@ class PathFollower:
             break
         if tau >= 1.0:
             self._finished = True
-            self._enter_hold(np.array([x[-1], y[-1]]), float(self._head[-1]))
+            # Just past the last held sub-waypoint: drift there. Approaching a point a metre
+            # behind would turn the boat round on the spot, and a window that comes a moment
+            # later would find it pointing back along its path.
+            self._enter_hold(np.array([x[-1], y[-1]]), float(self._head[-1]), approach=False)
             return None
         L = np.sqrt(L2)
         e = float(d[0] * r[1] - d[1] * r[0]) / L
         s_here = self._s[k] + max(tau, 0.0) * L
         speed_ref = float(np.interp(s_here, self._s, self._speed))
+        to_end = max(float(self._s[-1]) - s_here, 0.0)
+        speed_ref = min(speed_ref, max(float(np.sqrt(2.0 * p.stop_decel_mps2 * to_end)), p.stop_creep_mps))
         chi = float(np.interp(s_here, self._s, self._head))
         v_along = max(float(vel @ d) / L, 0.0)
         delta = max(p.lookahead_min_m, p.lookahead_time_s * max(v_along, speed_ref))

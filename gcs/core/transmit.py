@@ -170,6 +170,8 @@ class Transmitter:
             fit = (budget - WINDOW_OVERHEAD_BYTES - (SIGNATURE_BYTES if key is not None else 0)) // WINDOW_POINT_BYTES
             if fit < MIN_WINDOW_POINTS:
                 return None, []
+            if v.fused is not None and not v.path.windows_acked:  # the boat may be past its start by now
+                v.path.start_near(float(v.fused.x_m), float(v.fused.y_m))
             window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s, fit)  # an oceano PathUplink
             if window is not None:
                 return encoder.encode(window, key=key), events

@@ -91,8 +91,8 @@ def session(tmp_path_factory):
             lat, lon = to_geodetic(np.array([GOAL_M[0]]), np.array([GOAL_M[1]]), ORIGIN)
             mp.send(f"guided {float(lat[0]):.7f} {float(lon[0]):.7f} 0")
             mp.expect(r"DO_REPOSITION: ACCEPTED")
-            # The path ends at cruise speed (the planner's speed profile): the boat runs a few metres
-            # past the point and station-keeps back onto it; judged once it has settled.
+            # The boat slows to stop at the path's end (its guidance caps the speed there) and
+            # holds station; judged once it has settled.
             finished_at: dict[str, float] = {}
 
             def settled(p: dict) -> bool:

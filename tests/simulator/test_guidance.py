@@ -156,3 +156,29 @@ def test_a_boat_at_rest_pointing_away_turns_on_the_spot_before_it_sets_off(seed)
     # Turning at speed, as before the pivot: 5.5 m off the path; pivoting: 0.3-0.5 m.
     assert worst(GuidanceParams(pivot_angle_rad=10.0, pivot_done_rad=0.2)) > 4.0
     assert worst(GuidanceParams()) < 0.8
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_boat_slows_to_stop_at_the_last_held_sub_waypoint_and_stays_pointing_on(seed):
+    """The next window is late: the boat stops at the end of what it holds (it ran 1.1-1.3 m past
+    at cruise speed before the cap), drifts there, and sets off along the path when it comes."""
+    xs = np.arange(0.0, 200.0, 2.0)
+    fleet = Fleet(1, seed=seed)
+    fol = fleet.followers[0]
+    fol.load_window(1, 0, xs[:40], np.zeros(40), np.full(40, 2.0))
+    t_end, sent = None, False
+    while fleet.t_s < 130.0:
+        fleet.step()
+        if t_end is None and fol.progress.finished:
+            t_end = fleet.t_s
+            assert fol.progress.mode == Mode.HOLD
+        if t_end is not None and not sent and fleet.t_s > t_end + 6.0:
+            fol.load_window(1, 40, xs[40:], np.zeros(60), np.full(60, 2.0))
+            sent = True
+    log = fleet.log.boat(0)
+    assert t_end is not None
+    held = (log.t_s >= t_end) & (log.t_s <= t_end + 6.0)
+    assert log.x_m[held].max() - xs[39] < 0.5, log.x_m[held].max() - xs[39]
+    assert np.all(np.cos(log.heading_rad[log.t_s > 5.0]) > 0.9)  # never turned round
+    assert np.abs(log.y_m).max() < 0.6
+    assert fol.progress.finished and fol.progress.current_index == 99  # and sailed on to the end
