@@ -172,17 +172,32 @@ def holiday_polygons(area: Region, footprint: Region | Polygon,
     return [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_holiday_m2]
 
 
-def cross_track_stats(line_xy_m: np.ndarray, track_xy_m: np.ndarray, half_width_m: float) -> dict[str, float]:
-    """Signed cross-track distance (left of the line positive, m) of the track samples alongside a
-    line (within ``half_width_m`` of it, between its ends): count, mean, rms, largest absolute."""
+#: :func:`cross_track_stats` counts a track sample as sailing the line when the track there runs
+#: within this angle of the line (either way, rad): a turn onto it or a transit across it is not.
+ALONG_LINE_RAD = float(np.radians(25.0))
+
+
+def cross_track_stats(line_xy_m: np.ndarray, track_xy_m: np.ndarray, half_width_m: float,
+                      max_off_rad: float = ALONG_LINE_RAD) -> dict[str, float]:
+    """Signed cross-track distance (left of the line positive, m) of the track samples sailing a
+    line (within ``half_width_m`` of it, between its ends, the track running within
+    ``max_off_rad`` of its direction either way): count, mean, rms, largest absolute.
+
+    Without the direction test a turn onto the line, or a transit across its cell to a piece
+    further on, counted as the line sailed 15-17 m off (the survey demo's report, issue 18)."""
     a, b = np.asarray(line_xy_m, float)
     d = b - a
     length = float(np.hypot(*d))
     u = d / max(length, 1e-12)
     n = np.array([-u[1], u[0]])
-    rel = np.asarray(track_xy_m, float).reshape(-1, 2) - a
+    xy = np.asarray(track_xy_m, float).reshape(-1, 2)
+    rel = xy - a
     s, c = rel @ u, rel @ n
     m = (s >= 0) & (s <= length) & (np.abs(c) <= half_width_m)
+    if len(xy) >= 2:
+        step = np.gradient(xy, axis=0)  # the track's direction at each sample
+        norm = np.hypot(step[:, 0], step[:, 1])
+        m &= np.abs(step @ u) >= np.cos(max_off_rad) * np.maximum(norm, 1e-9)
     if not m.any():
         return {"n": 0, "mean_m": 0.0, "rms_m": 0.0, "max_m": 0.0}
     x = c[m]
@@ -190,5 +205,5 @@ def cross_track_stats(line_xy_m: np.ndarray, track_xy_m: np.ndarray, half_width_
             "max_m": float(np.abs(x).max())}
 
 
-__all__ = ["LineCoverage", "MAX_CURVATURE_1PM", "MIN_HOLIDAY_M2", "coverage_fraction", "cross_track_stats",
+__all__ = ["ALONG_LINE_RAD", "LineCoverage", "MAX_CURVATURE_1PM", "MIN_HOLIDAY_M2", "coverage_fraction", "cross_track_stats",
            "holiday_polygons", "line_cells", "line_coverage", "swath_footprint", "track_curvature_1pm"]

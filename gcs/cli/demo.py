@@ -14,6 +14,11 @@ import argparse
 COMMAND = "demo"
 HELP = "run the GCS with simulated boats behind a 9.6 kbps lossy radio and a console, on the Limfjord mission"
 
+#: The default limits, simulated s: the Limfjord mission takes the demo's boats 9 min; the survey
+#: (4 boats, one dropped at half coverage) about 25 (its plan: 14.9 min for 4 boats).
+MISSION_DURATION_S = 900.0
+SURVEY_DURATION_S = 2400.0
+
 #: Without a terminal, a progress line every this many simulated seconds.
 PROGRESS_EVERY_S = 10.0
 
@@ -24,8 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a fleet survey of the Limfjord area instead of missions; the last boat drops out halfway")
     parser.add_argument("--standard-boats", type=int, default=0, metavar="M",
                         help="M more boats as stock ArduPilot boats (no oceano dialect), driven through MAVSDK")
-    parser.add_argument("--duration", type=float, default=900.0, metavar="S",
-                        help="simulated seconds at most (default 900; the demo ends when every boat finishes)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="simulated seconds at most (default 900; 2400 with --survey; the demo ends when every "
+                             "boat finishes, or the survey is complete)")
     parser.add_argument("--loss", type=float, default=0.05, help="random packet loss on the radio (default 0.05)")
     parser.add_argument("--speed", type=float, default=5.0, metavar="X",
                         help="simulated time runs X times faster than the wall clock (default 5)")
@@ -61,7 +67,8 @@ class _Lines:
             return
         self._next_s = (p.simulated_s // PROGRESS_EVERY_S + 1) * PROGRESS_EVERY_S
         boats = ", ".join(f"boat {b.sysid} {'done' if b.finished else f'{b.fraction:.0%}'}" for b in p.boats)
-        print(f"oceano demo: {p.simulated_s:4.0f} of at most {p.duration_s:g} simulated s; {boats}", flush=True)
+        survey = "" if p.survey_coverage is None else f"; survey {p.survey_coverage:.0%} covered"
+        print(f"oceano demo: {p.simulated_s:4.0f} of at most {p.duration_s:g} simulated s; {boats}{survey}", flush=True)
 
 
 class _Bars:
@@ -103,6 +110,8 @@ class _Bars:
         for b in p.boats:
             self.bars.update(self._task(b.sysid, f"boat {b.sysid}", 1.0), completed=b.fraction,
                              note="done" if b.finished else "")
+        if p.survey_coverage is not None:
+            self.bars.update(self._task("survey", "survey covered", 1.0), completed=p.survey_coverage)
         if p.table:
             self.live.update(self._group(self._text(p.table), self.bars))
 
@@ -110,9 +119,12 @@ class _Bars:
 def describe(summary: dict) -> list[str]:
     """The end of a run for a person: a line per boat, the link, the consoles, the time."""
     lines = []
+    task = "route" if "survey" in summary else "mission"
     for sysid, b in summary["boats"].items():
-        words = ["mission done" if b.get("finished") else
-                 f"mission not done ({(b.get('mission_progress') or 0):.0%})"]
+        words = [f"{task} done" if b.get("finished") else
+                 f"{task} not done ({(b.get('mission_progress') or 0):.0%})"]
+        if b.get("paths", 1) > 1:  # a survey boat's route is replanned when lines move
+            words[0] += f", {b['paths']} routes"
         if "cross_track_rms_m" in b:
             words.append(f"cross-track RMS {b['cross_track_rms_m']:.2f} m")
         if "fused_rmse_m" in b:
@@ -135,7 +147,8 @@ def describe(summary: dict) -> list[str]:
                   for counts in summary["consoles"].values()]
         lines.append(f"consoles: {len(shares)} recording, each received at least "
                      f"{min(shares, default=0):.0%} of the states the GCS published")
-    ended = {"finished": "every boat finished", "time": "time ran out",
+    ended = {"finished": "the survey is complete" if "survey" in summary else "every boat finished",
+             "time": "time ran out",
              "interrupted": "interrupted"}.get(summary.get("ended"), summary.get("ended"))
     speed = summary["config"]["speed"]
     lines.append(f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} wall s "
@@ -157,6 +170,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.boats is None:
         args.boats = 4 if args.survey else 3
+    if args.duration is None:  # the survey's plan takes 4 boats 15 min; 3 go on after one drops out halfway
+        args.duration = SURVEY_DURATION_S if args.survey else MISSION_DURATION_S
     if args.survey and (args.boats < 2 or args.standard_boats):
         print("oceano demo: --survey needs --boats >= 2 (one drops out) and no --standard-boats", file=sys.stderr)
         return 2
@@ -201,4 +216,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {', '.join(wrote)}")
     if summary.get("ended") == "interrupted":
         return 130
+    if "survey" in summary:  # the dropped boat never finishes: the survey is the task
+        return 0 if (summary["survey"] or {}).get("complete") else 1
     return 0 if all(b.get("finished") for b in summary["boats"].values()) else 1

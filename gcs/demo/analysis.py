@@ -26,12 +26,18 @@ if TYPE_CHECKING:
     from .config import DemoConfig
 
 
+def _path_id(state: dict) -> int:
+    pid = (state.get("mission") or {}).get("path_id")
+    return pid if isinstance(pid, int) and pid >= 0 else -1
+
+
 def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
     """The fused states the GCS wrote (``oceano.state/1`` lines of states.jsonl), per vessel, as arrays.
 
-    Per vessel: ``t_s``, ``x_m``, ``y_m``, ``sigma_pos_m``, ``wall_s`` (arrays), ``last`` (the last
-    payload) and ``finished_t_s``, the vessel's time of the first state that says its mission
-    finished (NaN if none did).
+    Per vessel: ``t_s``, ``x_m``, ``y_m``, ``sigma_pos_m``, ``wall_s``, ``path_id`` (the path the
+    state was on, -1 before any) and ``finished`` (the state says that path is finished) arrays,
+    ``last`` (the last payload) and ``finished_t_s``, the vessel's time of the first state that
+    says its mission finished (NaN if none did).
     """
     rows: dict[int, list[dict]] = {}
     for line in path.read_text().splitlines():
@@ -46,6 +52,9 @@ def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
         out[sysid] = {k: np.array([p[k] for p in ps], dtype=float) for k in ("t_s", "x_m", "y_m", "sigma_pos_m")}
         out[sysid]["wall_s"] = np.array([p.get("wall_s", np.nan) for p in ps], dtype=float)
         out[sysid]["last"] = ps[-1]
+        # The path each state was on (-1: none yet): a survey boat gets a new path when lines move.
+        out[sysid]["path_id"] = np.array([_path_id(p) for p in ps], dtype=float)
+        out[sysid]["finished"] = np.array([bool((p.get("mission") or {}).get("finished")) for p in ps])
         done = [p["t_s"] for p in ps if (p.get("mission") or {}).get("finished")]
         out[sysid]["finished_t_s"] = float(done[0]) if done else math.nan
     return out
@@ -141,6 +150,45 @@ def mission_cross_track_m(truth: dict[str, np.ndarray], path: dict[str, np.ndarr
                              path["x_m"], path["y_m"])
 
 
+def cross_track_by_path_m(truth: dict[str, np.ndarray], paths: dict[int, dict[str, np.ndarray]],
+                          states: dict[str, np.ndarray]) -> np.ndarray:
+    """Cross-track error (m) of the true track, each true sample against the path in force at
+    its time, while that path is being followed.
+
+    The state in force at a true sample is the latest fused state at or before it (``states``:
+    ``t_s``, ``path_id``, ``finished`` arrays, as :func:`load_states` gives them); before the
+    first state that names a path, the first path planned (the boat lies at its start). Samples
+    whose state in force says the path is finished are left out (station keeping at its end, as
+    in :func:`mission_cross_track_m`). A survey boat's path is replaced whenever lines move (a
+    boat dropped out, a holiday re-queued); measured against its last path alone, the lines it
+    sailed before read as hundreds of metres "off". ``paths``: every path the vessel was sent,
+    by path id.
+    """
+    if not paths:
+        return np.zeros(0)
+    t = np.asarray(truth["t_s"], float)
+    x, y = np.asarray(truth["x_m"], float), np.asarray(truth["y_m"], float)
+    st, sp = np.asarray(states["t_s"], float), np.asarray(states["path_id"], float)
+    done = np.asarray(states["finished"], bool)
+    named = sp >= 0
+    order = np.argsort(st[named], kind="stable")
+    st, sp, done = st[named][order], sp[named][order].astype(int), done[named][order]
+    first = min(paths)
+    i = np.searchsorted(st, t, side="right") - 1
+    if st.size:
+        j = np.clip(i, 0, None)
+        in_force = np.where(i >= 0, sp[j], first)
+        keep = ~np.where(i >= 0, done[j], False)
+    else:
+        in_force, keep = np.full(t.shape, first), np.ones(t.shape, bool)
+    out = []
+    for pid in np.unique(in_force[keep]):
+        path = paths.get(int(pid), paths[first])  # a path whose record was not kept: the first
+        sel = keep & (in_force == pid)
+        out.append(cross_track_error(x[sel], y[sel], path["x_m"], path["y_m"]))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
 def lost_spans(t_s: np.ndarray, interval_s: float | None = None, tolerance: float = 1.5) -> list[tuple[float, float]]:
     """Where a boat's samples went missing: ``(start_s, end_s)`` of each gap between consecutive
     samples longer than ``tolerance`` times the boat's own expected interval.
@@ -173,17 +221,27 @@ def expected_interval_s(cfg: DemoConfig, sysid: int) -> float | None:
     return 1.0 / hz if hz > 0 else None
 
 
-def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """The last path the GCS planned for each vessel (``oceano.path/1`` lines of states.jsonl)."""
-    out: dict[int, dict[str, np.ndarray]] = {}
+def load_path_history(path: Path) -> dict[int, dict[int, dict[str, np.ndarray]]]:
+    """Every path the GCS planned for each vessel (``oceano.path/1`` lines of states.jsonl), by
+    vessel, then by path id in the order planned; each ``x_m``, ``y_m`` (local ENU, m)."""
+    out: dict[int, dict[int, dict[str, np.ndarray]]] = {}
     if not path.exists():
         return out
     for line in path.read_text().splitlines():
         if f'"{SCHEMA_PATH}"' not in line:
             continue
-        p = json.loads(line)
-        out[p["sysid"]] = {"x_m": np.array(p["x_m"]), "y_m": np.array(p["y_m"])}
+        try:
+            p = json.loads(line)
+            rec = {"x_m": np.array(p["x_m"], float), "y_m": np.array(p["y_m"], float)}
+            out.setdefault(int(p["sysid"]), {})[int(p.get("path_id", -1))] = rec
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+            continue  # a line cut by a killed writer
     return out
+
+
+def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    """The last path the GCS planned for each vessel (``oceano.path/1`` lines of states.jsonl)."""
+    return {sysid: list(by_id.values())[-1] for sysid, by_id in load_path_history(path).items()}
 
 
 #: Relay figures that are durations (wall s → simulated s: times the speed-up) and rates (divided by it).
@@ -241,7 +299,7 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finis
         sim = _read_json(cfg.out / name) or {}
         sim_boats.update({b["sysid"]: b for b in sim.get("boats", []) if "sysid" in b})
     reported = load_standard_samples(cfg.out / "states.jsonl", SCHEMA_SAMPLE)
-    paths = load_paths(cfg.out / "states.jsonl")
+    paths = load_path_history(cfg.out / "states.jsonl")
     gcs_summary = {}
     if (cfg.out / "gcs_summary.json").exists():
         try:
@@ -270,9 +328,9 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finis
                 g = source.get(sysid)
                 if g is not None and len(g["t_s"]):
                     b[key] = _rmse(position_error_m(g, tr))
-            path = paths.get(sysid)
-            if path is not None:
-                xte = mission_cross_track_m(tr, path, s["finished_t_s"])
+            if sysid in paths:
+                xte = cross_track_by_path_m(tr, paths[sysid], s)
+                b["paths"] = len(paths[sysid])
                 b["cross_track_rms_m"] = _rmse(xte)
                 b["cross_track_max_m"] = float(np.max(xte)) if xte.size else math.nan
                 if math.isfinite(s["finished_t_s"]):

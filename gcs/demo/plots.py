@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .analysis import expected_interval_s, load_paths, load_run, lost_spans, position_error_m
+from .analysis import expected_interval_s, load_path_history, load_run, lost_spans, position_error_m
 
 if TYPE_CHECKING:
     from .config import DemoConfig
@@ -25,15 +25,15 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
 
     states, truth, gnss = load_run(cfg)
     files = []
-    paths = load_paths(cfg.out / "states.jsonl")
+    paths = load_path_history(cfg.out / "states.jsonl")
     xs, ys = [], []
     fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
     for i, sysid in enumerate(cfg.sysids):
         colour = f"C{i % 10}"
-        if sysid in paths:  # the whole plan, under everything: grey, dashed
-            ax.plot(paths[sysid]["x_m"], paths[sysid]["y_m"], "--", color="0.45", lw=1.0, zorder=1,
-                    label="planned path" if i == 0 else None)
-            xs.append(paths[sysid]["x_m"]), ys.append(paths[sysid]["y_m"])
+        for k, path in enumerate(paths.get(sysid, {}).values()):  # every plan, under everything: grey, dashed
+            ax.plot(path["x_m"], path["y_m"], "--", color="0.45", lw=1.0, zorder=1,
+                    label="planned path" if i == 0 and k == 0 else None)
+            xs.append(path["x_m"]), ys.append(path["y_m"])
         if sysid in states:  # estimate: small hollow markers, thinned so the truth shows through
             st = states[sysid]
             step = max(1, len(st["x_m"]) // 120)

@@ -120,6 +120,7 @@ class Progress:
     boats: tuple[BoatProgress, ...]  # the boats heard of so far, by system id
     n_boats: int  # in the fleet
     table: str | None = None  # the live console's latest table, when there is one
+    survey_coverage: float | None = None  # of the survey's area, 0..1 (oceano demo --survey)
 
     @property
     def finished(self) -> int:
@@ -225,12 +226,13 @@ def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
     return latest, offset
 
 
-def _progress(cfg: DemoConfig, latest: dict[int, dict], table: str | None) -> Progress:
+def _progress(cfg: DemoConfig, latest: dict[int, dict], table: str | None,
+              survey_coverage: float | None = None) -> Progress:
     boats = tuple(BoatProgress(s, float(p.get("mission", {}).get("progress") or 0.0),
                                bool(p.get("mission", {}).get("finished")))
                   for s, p in sorted(latest.items()))
     sim_s = max((float(p["t_s"]) for p in latest.values()), default=0.0)
-    return Progress(sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table)
+    return Progress(sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table, survey_coverage)
 
 
 #: Wall seconds past the limit (at the speed-up) the run may take before it ends anyway, should
@@ -387,7 +389,8 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
         procs.check()
         new, offset = _last_states(cfg.out / "states.jsonl", offset)
         latest.update(new)
-        progress = _progress(cfg, latest, table.latest if table else None)
+        progress = _progress(cfg, latest, table.latest if table else None,
+                             None if watch is None else watch.coverage)
         if on_progress is not None:
             on_progress(progress)
         sim_t = progress.simulated_s

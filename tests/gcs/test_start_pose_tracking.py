@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from gcs.core import CoreConfig, GcsCore, Notice, Publish
-from gcs.demo.analysis import mission_cross_track_m
+from gcs.demo.analysis import cross_track_by_path_m, mission_cross_track_m
 from gcs.sitl.harness import Harness
 from planner import GeoOrigin
 from simulator.fleet import SimFleet
@@ -79,3 +79,42 @@ def test_a_start_turn_outside_the_geofence_falls_back_to_the_bearing_and_says_so
     bearing = math.atan2(payload["y_m"][1] - payload["y_m"][0], payload["x_m"][1] - payload["x_m"][0])
     assert abs(bearing - math.atan2(-36.0, -30.0)) < 0.1
     assert [a for a in actions if isinstance(a, Notice) and "not the vessel's heading" in a.text]
+
+
+def test_a_replanned_boat_s_cross_track_is_taken_against_the_path_in_force() -> None:
+    # A survey boat sails path 1 east along y = 0, its lines move at t = 2 s and path 2 takes
+    # it north along x = 20; it finishes path 2 at t = 5 s and drifts off while holding station.
+    paths = {1: {"x_m": np.array([0.0, 40.0]), "y_m": np.array([0.0, 0.0])},
+             2: {"x_m": np.array([20.0, 20.0]), "y_m": np.array([0.0, 40.0])}}
+    truth = {"t_s": np.arange(7.0), "x_m": np.array([0.0, 10.0, 20.0, 20.3, 19.8, 20.0, 26.0]),
+             "y_m": np.array([0.2, -0.1, 0.0, 10.0, 20.0, 30.0, 30.0])}
+    states = {"t_s": np.array([0.5, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0]),
+              "path_id": np.array([-1, 1, 2, 2, 2, 2, 2]),
+              "finished": np.array([False, False, False, False, False, True, True])}
+    xte = cross_track_by_path_m(truth, paths, states)
+    # t = 0 and 1 against path 1 (before any state named one: the first), 2..4 against path 2;
+    # 5 and 6 are after the finish.
+    assert xte.size == 5
+    assert np.isclose(xte.max(), 0.3), xte
+    assert cross_track_error(truth["x_m"][:5], truth["y_m"][:5], paths[2]["x_m"], paths[2]["y_m"]).max() > 9.0
+
+
+def test_a_replanned_path_s_first_window_starts_where_the_moving_boat_already_is() -> None:
+    from dialect.messages import WINDOW_NEW_PATH, PathAck, Result
+    from gcs.uplink import PathUplink
+
+    xs = np.arange(0.0, 200.0, 2.0)
+    pts = np.column_stack([xs, np.zeros_like(xs), np.full(xs.size, 2.0)])
+    up = PathUplink(1, 6, pts)
+    assert up.start_near(0.4, 0.3) == 0  # at the start, where a path planned from its pose begins
+    assert up.start_near(31.0, 12.0) == 0  # not on the path
+    first, _ = up.next_frame(0.0, 1.0, 0.01)
+    assert first.first_index == 0
+    # 31 m on along it (the window was lost, or waited for the slot): the retry starts at 30 m.
+    assert up.start_near(31.0, 0.4) == 15
+    retry, _ = up.next_frame(10.0, 1.0, 0.01)
+    assert retry.first_index == 15 and retry.flags & WINDOW_NEW_PATH and len(retry.points) == len(first.points)
+    assert retry.points[0, 0] == 30.0 and up.details()["points_skipped"] == 15
+    up.on_ack(PathAck(6, 15, retry.end_index, 16, Result.ACCEPTED), 10.5)
+    assert up.windows_acked == 1
+    assert up.start_near(80.0, 0.0) == 0  # the boat holds the path: windows follow its progress

@@ -194,3 +194,17 @@ def test_run_lines_import_round_trip(tmp_path):
     bad.write_text("line_id,start_lat,start_lon,end_lat,end_lon\nA,57,9.9,57.001,9.9\nA,57,9.9,57.002,9.9\n")
     with pytest.raises(MissionFileError, match="row 3.*given twice"):
         import_run_lines(bad, origin, 30.0)
+
+
+def test_line_cross_track_counts_only_the_track_sailing_along_the_line() -> None:
+    from planner.survey_cover import cross_track_stats
+
+    line = np.array([[0.0, 0.0], [100.0, 0.0]])
+    x = np.arange(0.0, 100.0, 1.0)
+    along = np.column_stack([x, np.full_like(x, 0.3)])
+    back = np.column_stack([x[::-1], np.full_like(x, -0.4)])  # sailed the other way: counts too
+    across = np.column_stack([np.full(30, 50.0), np.arange(-15.0, 15.0, 1.0)])  # a transit over it
+    assert cross_track_stats(line, across, 18.0)["n"] == 0
+    st = cross_track_stats(line, np.vstack([along, np.full((1, 2), 200.0), across]), 18.0)
+    assert 98 <= st["n"] <= 100 and np.isclose(st["max_m"], 0.3), st  # the sample before a jump may drop
+    assert np.isclose(cross_track_stats(line, back, 18.0)["max_m"], 0.4)
