@@ -197,12 +197,38 @@ def fleets(seconds: float, max_boats: int, seed: int) -> None:
     print(f"  ({time.perf_counter() - t0:.0f} s of wall time)")
 
 
+def join_trace(n: int, seconds: float, seed: int, mission) -> None:
+    """Where a fleet's join time goes: the GCS's plan and the boats holding it, at each change."""
+    core = GcsCore(CoreConfig(origin=mission.origin))
+    sim = SimFleet(n, mission.origin, seed=seed)
+    radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
+    h = Harness(core, sim, radio, keep_states=False)
+    print(f"\njoin trace: {n} boats switched on together, 5 % loss, seed {seed}")
+    print(f"  {'t s':>5} {'slots':>5} {'plan':>4} {'cycle':>5} {'boats with a plan':>17} {'collisions':>10}")
+    joined: dict[int, float] = {}
+    last = None
+    while h.t_s < seconds - 1e-9 and len(joined) < n:
+        h.run(0.1)
+        joined.update({c.sysid: h.t_s for c in sim.cores if c.schedule.plan is not None and c.sysid not in joined})
+        plan = core.plan
+        row = (len(plan.slots) if plan else 0, plan.plan_id if plan else 0, plan.cycle_s if plan else 0.0, len(joined))
+        if row != last:
+            print(f"  {h.t_s:5.1f} {row[0]:5d} {row[1]:4d} {row[2]:5.1f} {row[3]:17d} {radio.stats.collisions:10d}")
+            last = row
+    print(f"  join: {max(joined.values()) if len(joined) == n else math.inf:.1f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=24.0, help="simulated seconds per fleet run")
     parser.add_argument("--max-boats", type=int, default=16)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--join-trace", type=int, default=0, metavar="N",
+                        help="only trace the join of N boats (the plan and who holds it, as it changes)")
     args = parser.parse_args()
+    if args.join_trace:
+        join_trace(args.join_trace, args.seconds, args.seed, load_mission(bundled_mission_path()))
+        return
     levers()
     fleets(args.seconds, args.max_boats, args.seed)
 
