@@ -443,8 +443,14 @@ class GcsCore(Replanning):
     def _cycle(self, now_s: float, network: int) -> list[Action]:
         ch = self.channels[network]
         records = self.registry.vessels
-        vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members)
-                               if not records[vid].lost) if v is not None and v.oceano]
+        plan = ch.plan
+        # A lost vessel still gets the plan its slot moved to: it may be lost only because it
+        # sends in the slot it had (into another vessel's, both unheard), and it can keep to
+        # the new one only once it holds it (the 12-boat demo's cascade of lost vessels).
+        vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members))
+                   if v is not None and v.oceano
+                   and (not records[v.vid].lost or (plan is not None and plan.slot_of(v.sysid) is not None
+                                                    and v.plan_id_acked != plan.plan_id))]
         c = self.config
         return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(c.join_minislot_s, c.join_every_cycles))
 

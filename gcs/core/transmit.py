@@ -155,8 +155,10 @@ class Transmitter:
                 item.sent_at = now_s
                 item.retries += 1
                 return data, []
-        if v.plan_id_acked != plan.plan_id:
-            # Until the vessel keeps to its slot the channel is contended: only the setup goes.
+        rec = self.registry.vessels.get(v.vid)
+        if v.plan_id_acked != plan.plan_id or rec is None or rec.lost:
+            # Until the vessel keeps to its slot the channel is contended: only the setup goes
+            # (to a lost vessel too: its new slot, nothing else).
             return None, []
         if v.commands is not None:
             msg, events = v.commands.next_frame(now_s, cycle, SHORT_FRAME_S)

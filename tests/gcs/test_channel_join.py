@@ -108,3 +108,24 @@ def test_a_signed_fleet_s_uplink_keeps_inside_the_gcs_slot_and_its_windows_are_h
     for s in (1, 2):
         up = core.status(h.t_s, s)["vessels"][0]["uplink"]
         assert up["windows_acked"] == up["windows_sent"] >= 2 and up["failures"] == 0, up
+
+
+def test_a_lost_vessel_still_gets_its_moved_slot_so_a_fleet_does_not_cascade_into_loss() -> None:
+    """12 boats on a 2 s cycle (a 20 ms guard, as the sped-up demo has): a vessel lost while the
+    plan moved its slot kept sending in its old one, into another vessel's, and got nothing more
+    from the GCS while lost; the two were lost for good, their slots released, the plan shrank
+    and moved more slots, and the fleet fell to 3 vessels with 784 collisions in 150 s (seed 2).
+    The new plan now goes to a lost vessel too."""
+    core = GcsCore(CoreConfig(origin=MISSION.origin, guard_s=0.02))
+    sim = SimFleet(12, MISSION.origin, seed=2)
+    radio = RadioChannel(RadioParams(loss_p=0.05), seed=2)
+    h = Harness(core, sim, radio, keep_states=False)
+    h.run(40.0)
+    plan_id, collisions = core.plan.plan_id, radio.stats.collisions
+    h.run(60.0)  # before the fix: plan 11 of 10 vessels at 85 s, 385 collisions by 100 s
+    assert len(core.plan.slots) == 12 and core.plan.cycle_s == 2.0
+    assert core.plan.plan_id - plan_id <= 2, (plan_id, core.plan.plan_id)
+    assert not any(r.lost for r in core.registry.vessels.values())
+    assert all(c.schedule.plan is not None and c.schedule.plan.plan_id == core.plan.plan_id or
+               core.vessels[c.sysid].plan_id_acked == core.plan.plan_id for c in sim.cores)
+    assert radio.stats.collisions - collisions < 60, radio.stats.collisions - collisions
