@@ -19,7 +19,7 @@ from gcs.survey import from_record
 from planner import GeoOrigin, to_geodetic
 from planner.survey_cover import cross_track_stats
 from planner.survey_io import resolve_area
-from tests.procs import PY
+from tests.procs import PY, wait_until
 
 pytestmark = pytest.mark.e2e
 SPEED = 10.0
@@ -52,18 +52,6 @@ def _book(db: Path):
     return None if row is None else from_record(json.loads(row[0]))
 
 
-def _wait(pred, timeout_s: float, procs) -> object:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        for p in procs:
-            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode}"
-        got = pred()
-        if got:
-            return got
-        time.sleep(0.5)
-    raise AssertionError("timed out")
-
-
 def _in_cell(book, lid: str) -> int:
     ln = book.book[lid]
     return sum(cross_track_stats(ln.xy_m, np.asarray(t), 0.5 * book.lines.spacing_m)["n"]
@@ -92,7 +80,7 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
         def some_done():
             b = _book(db)
             return b if b is not None and 1 <= b.counts()["done"] < len(b.lines) else None
-        before = _wait(some_done, 200, [first, sim])
+        before = wait_until(some_done, "done lines before the kill", [first, sim], 200)
         done_before = [lid for lid, ln in before.book.items() if ln.state == "done"]
         sailed_before = {lid: _in_cell(before, lid) for lid in done_before}
         os.kill(first.pid, signal.SIGKILL)
@@ -103,7 +91,7 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
         def complete():
             b = _book(db)
             return b if b is not None and b.complete else None
-        after = _wait(complete, 300, [second, sim])
+        after = wait_until(complete, "the survey complete after the restart", [second, sim], 300)
         assert after.coverage() >= 0.99
         for lid in done_before:
             # the track inside a done line's cell grew by no more than crossing it, not sailing it
