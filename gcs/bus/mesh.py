@@ -152,9 +152,19 @@ class Presence:
         self._subscribers.append(live.declare_subscriber(every_claim(self.fleet), on_claim, history=True))
         return self
 
-    def others(self, timeout_s: float = 2.0) -> dict[int, Claim]:
-        """The owner of each network among the other GCS processes' claims (a query)."""
-        return winners(c for c in claims(self.session, self.fleet, timeout_s) if c.name != self.name)
+    def others(self, timeout_s: float = 2.0, queries: int = 2, gap_s: float = 0.1) -> dict[int, Claim]:
+        """The owner of each network among the other GCS processes' claims: the union of
+        ``queries`` liveliness queries ``gap_s`` apart. On a loaded machine a lone query now and
+        then comes back without claims another one just saw (CI, once in five runs), and a
+        claim check that misses a claim would let two GCS serve one network."""
+        import time
+
+        seen: list[Claim] = []
+        for k in range(max(1, queries)):
+            if k:
+                time.sleep(gap_s)
+            seen += [c for c in claims(self.session, self.fleet, timeout_s) if c.name != self.name]
+        return winners(seen)
 
     def settle(self, timeout_s: float = 2.0, step_s: float = 0.1) -> None:
         """Wait until two queries of the claims, ``step_s`` apart, agree (at most ``timeout_s``).
