@@ -104,7 +104,8 @@ class Fusion:
         Tuning for oceano boats (their samples are raw sensor readings); default
         :func:`boat_envelope_config`.
     max_gap_s : float
-        A silence longer than this (s) restarts a vessel's estimate.
+        A silence longer than this (s) restarts a vessel's estimate (10 s: a boat that joined late, 25 s
+        after its first samples, was predicted 42 m off and took 10 gated samples to restart).
     max_gated_in_a_row : int
         So many samples in a row with position or heading gated restart an oceano boat's
         estimate too (a stock boat's restarts at its first gated report, see ``_fuse_round``).
@@ -114,7 +115,7 @@ class Fusion:
         Interval of a stock boat's GLOBAL_POSITION_INT as the GCS sets it, s.
     """
 
-    def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 30.0,
+    def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 10.0,
                  max_gated_in_a_row: int = 10, autopilot: AutopilotNoise | None = None,
                  standard_interval_s: float = 0.5) -> None:
         self.filter = FleetFilter(config or boat_envelope_config())
