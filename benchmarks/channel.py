@@ -1,8 +1,8 @@
 """The shared radio channel: how many boats, how fresh their samples, how fast they join.
 
-    python benchmarks/channel.py [--seconds 24] [--max-boats 16] [--seed 1]
+    python benchmarks/channel.py [--seconds 24] [--max-boats 16] [--seed 1] [--join-seeds 20]
 
-Three parts, all seeded and in process (GCS core, SITL boats and the radio model on one
+Four parts, all seeded and in process (GCS core, SITL boats and the radio model on one
 simulated clock, :class:`gcs.sitl.harness.Harness`):
 
 1. The levers of the denser frame, one after the other: bytes per boat-cycle and boats at 5 Hz
@@ -15,6 +15,8 @@ simulated clock, :class:`gcs.sitl.harness.Harness`):
    delivered sample rate per boat, the sample age at the GCS p50/p99, collisions, the join time
    (switch-on to slot), the channel's utilisation, for today's encoding (OCEANO_TELEMETRY, the
    join windows) and the one before it (OCEANO_SAMPLE_BATCH + HEARTBEAT + PATH_ACK, the peer).
+3. The join target: 12 boats switched on together at 5 % loss, ``--join-seeds`` seeded runs: the
+   time to the last boat's slot in seconds and cycles, and any loss declared or retries run out.
 """
 
 from __future__ import annotations
@@ -218,6 +220,36 @@ def join_trace(n: int, seconds: float, seed: int, mission) -> None:
     print(f"  join: {max(joined.values()) if len(joined) == n else math.inf:.1f} s")
 
 
+def join_runs(n: int, seeds: int, seconds: float, mission) -> None:
+    """The join target: ``n`` boats switched on together at 5 % loss, once per seed: the time to
+    the last boat's slot, in seconds and in cycles of the plan, and what was declared lost or ran
+    out of retries meanwhile (the GCS's warnings), next to the collisions on the way."""
+    from gcs.core import Notice
+
+    print(f"\n3. join: {n} boats switched on together, 5 % loss, seeds 1-{seeds} (to the last boat's slot)")
+    print(f"  {'seed':>4} {'join s':>6} {'cycles':>6} {'plans':>5} {'for many':>8} {'coll':>4} {'lost':>4} {'out of retries':>14}")
+    times: list[float] = []
+    for seed in range(1, seeds + 1):
+        core = GcsCore(CoreConfig(origin=mission.origin))
+        sim = SimFleet(n, mission.origin, seed=seed)
+        radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
+        h = Harness(core, sim, radio, keep_states=False)
+        warnings: list[str] = []
+        h.on_action = lambda a, t: warnings.append(a.text) if isinstance(a, Notice) and a.level != "info" else None
+        joined: dict[int, float] = {}
+        while h.t_s < seconds - 1e-9 and len(joined) < n:
+            h.run(0.1)
+            joined.update({c.sysid: h.t_s for c in sim.cores if c.schedule.plan is not None and c.sysid not in joined})
+        t = max(joined.values()) if len(joined) == n else math.inf
+        times.append(t)
+        cycle = core.plan.cycle_s if core.plan else math.nan
+        print(f"  {seed:>4} {t:>6.1f} {t / cycle:>6.1f} {core.plan.plan_id if core.plan else 0:>5} "
+              f"{core.stats.get('plans_for_many', 0):>8} {radio.stats.collisions:>4} "
+              f"{sum('lost' in w for w in warnings):>4} {sum('retries' in w for w in warnings):>14}")
+    a = np.array(times)
+    print(f"  join p50 {np.median(a):.1f} s, max {a.max():.1f} s; within 5 cycles in {int((a <= 5.0).sum())} of {seeds}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=24.0, help="simulated seconds per fleet run")
@@ -225,12 +257,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--join-trace", type=int, default=0, metavar="N",
                         help="only trace the join of N boats (the plan and who holds it, as it changes)")
+    parser.add_argument("--join-seeds", type=int, default=20, metavar="K",
+                        help="the join of 12 boats is run with seeds 1..K (0: not at all)")
     args = parser.parse_args()
     if args.join_trace:
         join_trace(args.join_trace, args.seconds, args.seed, load_mission(bundled_mission_path()))
         return
     levers()
     fleets(args.seconds, args.max_boats, args.seed)
+    if args.join_seeds:
+        join_runs(12, args.join_seeds, args.seconds, load_mission(bundled_mission_path()))
 
 
 if __name__ == "__main__":

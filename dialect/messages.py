@@ -16,7 +16,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -410,13 +410,38 @@ class LinkPlan:
     target_component: int = VESSEL_COMPONENT_ID
     #: Step multiples of the coarse telemetry (:func:`dialect.telemetry_codec.steps_for_sigma`).
     step_mult: tuple[int, ...] = tc.FULL_STEPS
+    #: A plan for several vessels (``target_system`` 0): the system ids of consecutive slots from
+    #: ``slot_start_s``, ``slot_step_s`` apart (0: a slot not addressed). See :meth:`for_vessel`.
+    slot_step_s: float = 0.0
+    slot_order: tuple[int, ...] = ()
+
+    def for_vessel(self, sysid: int) -> LinkPlan | None:
+        """This plan as vessel ``sysid``'s own (None: it does not address the vessel)."""
+        if self.target_system != 0:
+            return self if self.target_system == sysid else None
+        if sysid == 0 or sysid not in self.slot_order:
+            return None
+        k = self.slot_order.index(sysid)
+        return replace(self, target_system=sysid, slot_start_s=round(self.slot_start_s + k * self.slot_step_s, 3),
+                       slot_step_s=0.0, slot_order=())
 
     def to_mavlink(self) -> mav.MAVLink_oceano_link_plan_message:
-        if self.slot_start_s + self.slot_len_s > self.cycle_s + 1e-9:
+        order = tuple(self.slot_order)
+        if self.target_system == 0:
+            if not any(order) or len(order) > 32 or self.slot_step_s < self.slot_len_s - 1e-9:
+                raise DialectRangeError("slot_order", order, "1-32 system ids of slots at least a slot apart "
+                                        "(a plan for several vessels)")
+            last = max(k for k, s in enumerate(order) if s)
+            end = self.slot_start_s + last * self.slot_step_s + self.slot_len_s
+        else:
+            if order:
+                raise DialectRangeError("slot_order", order, "empty for a vessel's own plan (target_system > 0)")
+            end = self.slot_start_s + self.slot_len_s
+        if end > self.cycle_s + 1e-9:
             raise DialectRangeError("slot_start_s", self.slot_start_s,
-                                    f"a slot that ends within the cycle of {self.cycle_s} s")
+                                    f"slots that end within the cycle of {self.cycle_s} s")
         return mav.MAVLink_oceano_link_plan_message(
-            _check_int("target_system", self.target_system, 1, 255),
+            _check_int("target_system", self.target_system, 0, 255),
             _check_int("target_component", self.target_component, 0, 255),
             _check_int("plan_id", self.plan_id, 0, 65535),
             _quantize_int("sample_rate_hz", self.sample_rate_hz, 0.01, 1, 65535),
@@ -426,6 +451,8 @@ class LinkPlan:
             _quantize_int("slot_len_s", self.slot_len_s, 1e-3, 1, 65535),
             _quantize_int("std_interval_s", self.std_interval_s, 1e-3, 0, 65535),
             bytes(tc.check_steps(self.step_mult)),
+            _quantize_int("slot_step_s", self.slot_step_s, 1e-3, 0, 65535),
+            bytes(_check_int("slot_order", s, 0, 255) for s in order).ljust(32, b"\0"),
         )
 
     @classmethod
@@ -434,9 +461,13 @@ class LinkPlan:
             steps = tc.check_steps(bytes(msg.step_mult))
         except DialectRangeError as exc:
             raise DialectDecodeError("OCEANO_LINK_PLAN", str(exc)) from None
+        order = tuple(bytes(msg.slot_order).rstrip(b"\0")) if msg.target_system == 0 else ()
+        if msg.target_system == 0 and (not order or msg.slot_step_ms < msg.slot_len_ms):
+            raise DialectDecodeError("OCEANO_LINK_PLAN", "a plan for several vessels (target_system 0) needs "
+                                     "a slot_order and a slot_step_ms of at least slot_len_ms")
         return cls(msg.target_system, msg.plan_id, msg.sample_rate * 0.01, msg.batch_len, msg.cycle_ms * 1e-3,
                    msg.slot_start_ms * 1e-3, msg.slot_len_ms * 1e-3, msg.std_interval_ms * 1e-3,
-                   msg.target_component, steps)
+                   msg.target_component, steps, msg.slot_step_ms * 1e-3 if order else 0.0, order)
 
 
 @dataclass(frozen=True, slots=True)
@@ -451,21 +482,27 @@ class JoinWindow:
     minislots: int
     minislot_s: float
     joined: tuple[int, ...] = ()
+    #: Vessels whose slot was released: one that still holds a slot drops it and asks again.
+    released: tuple[int, ...] = ()
 
     def to_mavlink(self) -> mav.MAVLink_oceano_join_window_message:
-        if len(self.joined) > 32:
-            raise DialectRangeError("joined", len(self.joined), "at most 32 system ids")
+        for name, ids, most in (("joined", self.joined, 32), ("released", self.released, 16)):
+            if len(ids) > most:
+                raise DialectRangeError(name, len(ids), f"at most {most} system ids")
         ids = bytes(_check_int(f"joined[{i}]", s, 1, 255) for i, s in enumerate(self.joined))
+        gone = bytes(_check_int(f"released[{i}]", s, 1, 255) for i, s in enumerate(self.released))
         return mav.MAVLink_oceano_join_window_message(
             0, 0, _check_int("plan_id", self.plan_id, 0, 65535), _quantize_int("start_s", self.start_s, 1e-3, 0, 65535),
             _check_int("minislots", self.minislots, 0, 255), _quantize_int("minislot_s", self.minislot_s, 1e-3, 0, 255),
-            ids.ljust(32, b"\0"))
+            ids.ljust(32, b"\0"), gone.ljust(16, b"\0"))
 
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_join_window_message) -> JoinWindow:
-        raw = bytes(msg.joined)
-        ids = tuple(raw[:raw.index(0)] if 0 in raw else raw)
-        return cls(msg.plan_id, msg.start_ms * 1e-3, msg.minislots, msg.minislot_ms * 1e-3, ids)
+        def listed(raw: bytes) -> tuple[int, ...]:
+            return tuple(raw[:raw.index(0)] if 0 in raw else raw)
+
+        return cls(msg.plan_id, msg.start_ms * 1e-3, msg.minislots, msg.minislot_ms * 1e-3, listed(bytes(msg.joined)),
+                   listed(bytes(msg.released)))
 
 
 @dataclass(frozen=True, slots=True)

@@ -94,7 +94,7 @@
       <field type="uint16_t" name="valid_ms" units="ms">How long the reference holds from reception.</field>
     </message>
     <message id="54006" name="OCEANO_LINK_PLAN">
-      <description>The share of the radio channel the GCS assigns to a vessel: a time-division cycle in which the vessel transmits only inside its slot. A cycle starts when the vessel receives a HEARTBEAT from the GCS (the beacon); the GCS sends one at the start of every cycle and transmits its uplink right after it, before the first vessel slot.</description>
+      <description>The share of the radio channel the GCS assigns to a vessel (or, with target_system 0, to each vessel of slot_order: a fleet that joins gets its slots in one frame): a time-division cycle in which the vessel transmits only inside its slot. A cycle starts when the vessel receives a HEARTBEAT from the GCS (the beacon); the GCS sends one at the start of every cycle and transmits its uplink right after it, before the first vessel slot.</description>
       <field type="uint8_t" name="target_system">System ID.</field>
       <field type="uint8_t" name="target_component">Component ID.</field>
       <field type="uint16_t" name="plan_id">Plan number; a vessel applies a plan once.</field>
@@ -106,6 +106,8 @@
       <field type="uint16_t" name="std_interval_ms" units="ms">Interval of the standard telemetry (GLOBAL_POSITION_INT, ATTITUDE); 0 for none.</field>
       <extensions/>
       <field type="uint8_t[8]" name="step_mult">Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise.</field>
+      <field type="uint16_t" name="slot_step_ms" units="ms">With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's.</field>
+      <field type="uint8_t[32]" name="slot_order">With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message.</field>
     </message>
     <message id="54007" name="OCEANO_ACK">
       <description>Acknowledges an uplink message other than a window (origin, guidance, link plan).</description>
@@ -129,6 +131,8 @@
       <field type="uint8_t" name="minislots">Number of minislots in the window (0: no window this cycle).</field>
       <field type="uint8_t" name="minislot_ms" units="ms">Length of a minislot.</field>
       <field type="uint8_t[32]" name="joined">System ids given a slot that have not yet confirmed it (0 ends the list).</field>
+      <extensions/>
+      <field type="uint8_t[16]" name="released">System ids whose slot the GCS released (not heard for long; another vessel may hold it now): a vessel named here that still holds a slot drops it and asks again (0 ends the list).</field>
     </message>
   </messages>
 </mavlink>

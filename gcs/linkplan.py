@@ -91,6 +91,21 @@ class ChannelPlan:
         return LinkPlan(sysid, self.plan_id, self.rate_hz, self.batch_len, self.cycle_s, slot.start_s, slot.len_s,
                         std_interval_s, step_mult=self.step_mult)
 
+    def message_for_many(self, sysids: Sequence[int], std_interval_s: float = 0.0) -> LinkPlan:
+        """One OCEANO_LINK_PLAN (``target_system`` 0) for the vessels ``sysids``, which lie within 32
+        consecutive slots of the plan: what a fleet that joins gets in one frame instead of one each."""
+        index = {s.sysid: k for k, s in enumerate(self.slots)}
+        ks = sorted(index[s] for s in sysids if s in index)
+        if not ks or ks[-1] - ks[0] >= 32:
+            raise LinkPlanError(f"systems {sorted(sysids)}: need 1-32 consecutive slots of plan {self.plan_id}")
+        wanted = set(sysids)
+        order = tuple(s.sysid if s.sysid in wanted else 0 for s in self.slots[ks[0]:ks[-1] + 1])
+        first = self.slots[ks[0]]
+        step = self.slots[1].start_s - self.slots[0].start_s if len(self.slots) > 1 else first.len_s
+        return LinkPlan(0, self.plan_id, self.rate_hz, self.batch_len, self.cycle_s, first.start_s, first.len_s,
+                        std_interval_s, target_component=0, step_mult=self.step_mult, slot_step_s=round(step, 3),
+                        slot_order=order)
+
     @property
     def uplink_bytes_per_cycle(self) -> int:
         """Bytes the GCS may send in its slot after the beacon (a guard before the first vessel's)."""
@@ -168,6 +183,9 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
         while cycle <= max_cycle_s + 1e-9:
             batch = max(1, round(rate * cycle))
             per = _vessel_bytes_per_cycle(cycle, rate, batch, signed, margin, encoding, steps) / bps + guard_s
+            # Whole milliseconds, as the link plan carries them: the slots then lie exactly a
+            # step apart, and one OCEANO_LINK_PLAN can place a whole run of them.
+            per = math.ceil(per * 1000 - 1e-6) / 1000
             need = uplink_reserve * cycle + contention_per_s * cycle + per * len(oceano)
             tried.append(f"{rate:g} Hz, {cycle:g} s cycle: {need / cycle:.0%}")
             if need <= cycle and batch <= 255:
@@ -190,13 +208,13 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
     # (a sped-up simulation on a busy machine) still ends its slot before the next beacon.
     gcs_slot = uplink_reserve * cycle
     beacon_s = HEARTBEAT_BYTES / bps  # vessels time their slots from the end of the beacon
-    slots = [Slot(sysid, round(gcs_slot + i * per - beacon_s, 3), round(per - guard_s, 3))
-             for i, sysid in enumerate(oceano)]
+    first_ms, per_ms = round((gcs_slot - beacon_s) * 1000), round(per * 1000)
+    slots = [Slot(sysid, (first_ms + i * per_ms) / 1000, round(per - guard_s, 3)) for i, sysid in enumerate(oceano)]
     free_from = gcs_slot + per * len(oceano)
     free = cycle - free_from - contention_per_s * cycle
     join_len = 0.0
     if join_minislot_s > 0 and free >= 2 * join_minislot_s:
-        join_len = join_minislot_s * min(MAX_JOIN_MINISLOTS, max(2, int(free * JOIN_SHARE / join_minislot_s)))
+        join_len = join_minislot_s * min(MAX_JOIN_MINISLOTS, max(2, int(free * JOIN_SHARE / join_minislot_s + 1e-9)))
     return ChannelPlan(plan_id, cycle, rate, batch, gcs_slot, tuple(slots), contention_per_s * cycle,
                        need / cycle, bps, tuple(notes), steps if encoding == "telemetry" else tc.FULL_STEPS, guard_s,
                        round(free_from - beacon_s, 3), join_len)

@@ -6869,32 +6869,33 @@ setattr(MAVLink_oceano_guidance_message, "name", mavlink_msg_deprecated_name_pro
 
 class MAVLink_oceano_link_plan_message(MAVLink_message):
     """
-    The share of the radio channel the GCS assigns to a vessel: a
-    time-division cycle in which the vessel transmits only inside its
-    slot. A cycle starts when the vessel receives a HEARTBEAT from the
-    GCS (the beacon); the GCS sends one at the start of every cycle
-    and transmits its uplink right after it, before the first vessel
-    slot.
+    The share of the radio channel the GCS assigns to a vessel (or,
+    with target_system 0, to each vessel of slot_order: a fleet that
+    joins gets its slots in one frame): a time-division cycle in which
+    the vessel transmits only inside its slot. A cycle starts when the
+    vessel receives a HEARTBEAT from the GCS (the beacon); the GCS
+    sends one at the start of every cycle and transmits its uplink
+    right after it, before the first vessel slot.
     """
 
     id = MAVLINK_MSG_ID_OCEANO_LINK_PLAN
     msgname = "OCEANO_LINK_PLAN"
-    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "step_mult"]
-    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len", "step_mult"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "uint8_t"]
+    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "step_mult", "slot_step_ms", "slot_order"]
+    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len", "step_mult", "slot_step_ms", "slot_order"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint8_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {"sample_rate": "cHz", "cycle_ms": "ms", "slot_start_ms": "ms", "slot_len_ms": "ms", "std_interval_ms": "ms"}
-    native_format = bytearray(b"<HHHHHHBBBB")
-    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5, 9]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 8]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 8]
+    fieldunits_by_name: Dict[str, str] = {"sample_rate": "cHz", "cycle_ms": "ms", "slot_start_ms": "ms", "slot_len_ms": "ms", "std_interval_ms": "ms", "slot_step_ms": "ms"}
+    native_format = bytearray(b"<HHHHHHBBBBHB")
+    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5, 9, 10, 11]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 8, 1, 32]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 8, 0, 32]
     crc_extra = 59
-    unpacker = struct.Struct("<HHHHHHBBB8B")
+    unpacker = struct.Struct("<HHHHHHBBB8BH32B")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0)):
+    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)):
         MAVLink_message.__init__(self, MAVLink_oceano_link_plan_message.id, MAVLink_oceano_link_plan_message.msgname)
         self._fieldnames = MAVLink_oceano_link_plan_message.fieldnames
         self._instance_field = MAVLink_oceano_link_plan_message.instance_field
@@ -6909,9 +6910,11 @@ class MAVLink_oceano_link_plan_message(MAVLink_message):
         self.slot_len_ms = slot_len_ms
         self.std_interval_ms = std_interval_ms
         self.step_mult = step_mult
+        self.slot_step_ms = slot_step_ms
+        self.slot_order = slot_order
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len, self.step_mult[0], self.step_mult[1], self.step_mult[2], self.step_mult[3], self.step_mult[4], self.step_mult[5], self.step_mult[6], self.step_mult[7]), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len, self.step_mult[0], self.step_mult[1], self.step_mult[2], self.step_mult[3], self.step_mult[4], self.step_mult[5], self.step_mult[6], self.step_mult[7], self.slot_step_ms, self.slot_order[0], self.slot_order[1], self.slot_order[2], self.slot_order[3], self.slot_order[4], self.slot_order[5], self.slot_order[6], self.slot_order[7], self.slot_order[8], self.slot_order[9], self.slot_order[10], self.slot_order[11], self.slot_order[12], self.slot_order[13], self.slot_order[14], self.slot_order[15], self.slot_order[16], self.slot_order[17], self.slot_order[18], self.slot_order[19], self.slot_order[20], self.slot_order[21], self.slot_order[22], self.slot_order[23], self.slot_order[24], self.slot_order[25], self.slot_order[26], self.slot_order[27], self.slot_order[28], self.slot_order[29], self.slot_order[30], self.slot_order[31]), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -7021,22 +7024,22 @@ class MAVLink_oceano_join_window_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW
     msgname = "OCEANO_JOIN_WINDOW"
-    fieldnames = ["target_system", "target_component", "plan_id", "start_ms", "minislots", "minislot_ms", "joined"]
-    ordered_fieldnames = ["plan_id", "start_ms", "target_system", "target_component", "minislots", "minislot_ms", "joined"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t"]
+    fieldnames = ["target_system", "target_component", "plan_id", "start_ms", "minislots", "minislot_ms", "joined", "released"]
+    ordered_fieldnames = ["plan_id", "start_ms", "target_system", "target_component", "minislots", "minislot_ms", "joined", "released"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t", "uint8_t", "uint8_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"start_ms": "ms", "minislot_ms": "ms"}
-    native_format = bytearray(b"<HHBBBBB")
-    orders = [2, 3, 0, 1, 4, 5, 6]
-    lengths = [1, 1, 1, 1, 1, 1, 32]
-    array_lengths = [0, 0, 0, 0, 0, 0, 32]
+    native_format = bytearray(b"<HHBBBBBB")
+    orders = [2, 3, 0, 1, 4, 5, 6, 7]
+    lengths = [1, 1, 1, 1, 1, 1, 32, 16]
+    array_lengths = [0, 0, 0, 0, 0, 0, 32, 16]
     crc_extra = 103
-    unpacker = struct.Struct("<HHBBBB32B")
+    unpacker = struct.Struct("<HHBBBB32B16B")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int]):
+    def __init__(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int], released: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)):
         MAVLink_message.__init__(self, MAVLink_oceano_join_window_message.id, MAVLink_oceano_join_window_message.msgname)
         self._fieldnames = MAVLink_oceano_join_window_message.fieldnames
         self._instance_field = MAVLink_oceano_join_window_message.instance_field
@@ -7048,9 +7051,10 @@ class MAVLink_oceano_join_window_message(MAVLink_message):
         self.minislots = minislots
         self.minislot_ms = minislot_ms
         self.joined = joined
+        self.released = released
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.start_ms, self.target_system, self.target_component, self.minislots, self.minislot_ms, self.joined[0], self.joined[1], self.joined[2], self.joined[3], self.joined[4], self.joined[5], self.joined[6], self.joined[7], self.joined[8], self.joined[9], self.joined[10], self.joined[11], self.joined[12], self.joined[13], self.joined[14], self.joined[15], self.joined[16], self.joined[17], self.joined[18], self.joined[19], self.joined[20], self.joined[21], self.joined[22], self.joined[23], self.joined[24], self.joined[25], self.joined[26], self.joined[27], self.joined[28], self.joined[29], self.joined[30], self.joined[31]), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.start_ms, self.target_system, self.target_component, self.minislots, self.minislot_ms, self.joined[0], self.joined[1], self.joined[2], self.joined[3], self.joined[4], self.joined[5], self.joined[6], self.joined[7], self.joined[8], self.joined[9], self.joined[10], self.joined[11], self.joined[12], self.joined[13], self.joined[14], self.joined[15], self.joined[16], self.joined[17], self.joined[18], self.joined[19], self.joined[20], self.joined[21], self.joined[22], self.joined[23], self.joined[24], self.joined[25], self.joined[26], self.joined[27], self.joined[28], self.joined[29], self.joined[30], self.joined[31], self.released[0], self.released[1], self.released[2], self.released[3], self.released[4], self.released[5], self.released[6], self.released[7], self.released[8], self.released[9], self.released[10], self.released[11], self.released[12], self.released[13], self.released[14], self.released[15]), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17933,14 +17937,16 @@ class MAVLink(object):
         """
         self.send(self.oceano_guidance_encode(target_system, target_component, mode, speed, heading, valid_ms), force_mavlink1=force_mavlink1)
 
-    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0)) -> MAVLink_oceano_link_plan_message:
+    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)) -> MAVLink_oceano_link_plan_message:
         """
-        The share of the radio channel the GCS assigns to a vessel: a time-
-        division cycle in which the vessel transmits only inside its
-        slot. A cycle starts when the vessel receives a HEARTBEAT from
-        the GCS (the beacon); the GCS sends one at the start of every
-        cycle and transmits its uplink right after it, before the
-        first vessel slot.
+        The share of the radio channel the GCS assigns to a vessel (or, with
+        target_system 0, to each vessel of slot_order: a fleet that
+        joins gets its slots in one frame): a time-division cycle in
+        which the vessel transmits only inside its slot. A cycle
+        starts when the vessel receives a HEARTBEAT from the GCS (the
+        beacon); the GCS sends one at the start of every cycle and
+        transmits its uplink right after it, before the first vessel
+        slot.
 
         target_system             : System ID. (type:uint8_t)
         target_component          : Component ID. (type:uint8_t)
@@ -17952,18 +17958,22 @@ class MAVLink(object):
         slot_len_ms               : Length of this vessel's slot. [ms] (type:uint16_t)
         std_interval_ms           : Interval of the standard telemetry (GLOBAL_POSITION_INT, ATTITUDE); 0 for none. [ms] (type:uint16_t)
         step_mult                 : Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise. (type:uint8_t)
+        slot_step_ms              : With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's. [ms] (type:uint16_t)
+        slot_order                : With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message. (type:uint8_t)
 
         """
-        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult)
+        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order)
 
-    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), force_mavlink1: bool = False) -> None:
+    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), force_mavlink1: bool = False) -> None:
         """
-        The share of the radio channel the GCS assigns to a vessel: a time-
-        division cycle in which the vessel transmits only inside its
-        slot. A cycle starts when the vessel receives a HEARTBEAT from
-        the GCS (the beacon); the GCS sends one at the start of every
-        cycle and transmits its uplink right after it, before the
-        first vessel slot.
+        The share of the radio channel the GCS assigns to a vessel (or, with
+        target_system 0, to each vessel of slot_order: a fleet that
+        joins gets its slots in one frame): a time-division cycle in
+        which the vessel transmits only inside its slot. A cycle
+        starts when the vessel receives a HEARTBEAT from the GCS (the
+        beacon); the GCS sends one at the start of every cycle and
+        transmits its uplink right after it, before the first vessel
+        slot.
 
         target_system             : System ID. (type:uint8_t)
         target_component          : Component ID. (type:uint8_t)
@@ -17975,9 +17985,11 @@ class MAVLink(object):
         slot_len_ms               : Length of this vessel's slot. [ms] (type:uint16_t)
         std_interval_ms           : Interval of the standard telemetry (GLOBAL_POSITION_INT, ATTITUDE); 0 for none. [ms] (type:uint16_t)
         step_mult                 : Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise. (type:uint8_t)
+        slot_step_ms              : With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's. [ms] (type:uint16_t)
+        slot_order                : With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message. (type:uint8_t)
 
         """
-        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult), force_mavlink1=force_mavlink1)
+        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order), force_mavlink1=force_mavlink1)
 
     def oceano_ack_encode(self, target_system: int, target_component: int, msgid: int, ref: int, result: int) -> MAVLink_oceano_ack_message:
         """
@@ -18041,7 +18053,7 @@ class MAVLink(object):
         """
         self.send(self.oceano_telemetry_encode(time_boot_ms, data), force_mavlink1=force_mavlink1)
 
-    def oceano_join_window_encode(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int]) -> MAVLink_oceano_join_window_message:
+    def oceano_join_window_encode(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int], released: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)) -> MAVLink_oceano_join_window_message:
         """
         Sent by the GCS right after its beacon (the HEARTBEAT that starts a
         cycle): where in this cycle vessels without a slot may ask for
@@ -18058,11 +18070,12 @@ class MAVLink(object):
         minislots                 : Number of minislots in the window (0: no window this cycle). (type:uint8_t)
         minislot_ms               : Length of a minislot. [ms] (type:uint8_t)
         joined                    : System ids given a slot that have not yet confirmed it (0 ends the list). (type:uint8_t)
+        released                  : System ids whose slot the GCS released (not heard for long; another vessel may hold it now): a vessel named here that still holds a slot drops it and asks again (0 ends the list). (type:uint8_t)
 
         """
-        return MAVLink_oceano_join_window_message(target_system, target_component, plan_id, start_ms, minislots, minislot_ms, joined)
+        return MAVLink_oceano_join_window_message(target_system, target_component, plan_id, start_ms, minislots, minislot_ms, joined, released)
 
-    def oceano_join_window_send(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int], force_mavlink1: bool = False) -> None:
+    def oceano_join_window_send(self, target_system: int, target_component: int, plan_id: int, start_ms: int, minislots: int, minislot_ms: int, joined: Sequence[int], released: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), force_mavlink1: bool = False) -> None:
         """
         Sent by the GCS right after its beacon (the HEARTBEAT that starts a
         cycle): where in this cycle vessels without a slot may ask for
@@ -18079,9 +18092,10 @@ class MAVLink(object):
         minislots                 : Number of minislots in the window (0: no window this cycle). (type:uint8_t)
         minislot_ms               : Length of a minislot. [ms] (type:uint8_t)
         joined                    : System ids given a slot that have not yet confirmed it (0 ends the list). (type:uint8_t)
+        released                  : System ids whose slot the GCS released (not heard for long; another vessel may hold it now): a vessel named here that still holds a slot drops it and asks again (0 ends the list). (type:uint8_t)
 
         """
-        self.send(self.oceano_join_window_encode(target_system, target_component, plan_id, start_ms, minislots, minislot_ms, joined), force_mavlink1=force_mavlink1)
+        self.send(self.oceano_join_window_encode(target_system, target_component, plan_id, start_ms, minislots, minislot_ms, joined, released), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

@@ -24,6 +24,11 @@ from ..vessel_id import STRIDE
 #: A network is replanned at most this often: a plan goes out in the network's next cycle, so
 #: planning more often than a few times a cycle changes nothing on the air.
 REPLAN_MIN_INTERVAL_S = 0.25
+#: A released slot's vessel is named in the join windows this long (s): a window costs 31 B
+#: more while any is; a boat that hears no beacon for as long as the release takes drops its
+#: slot by itself (:attr:`simulator.vehicle.config.VehicleConfig.plan_timeout_s`).
+RELEASED_LISTED_S = 120.0
+MAX_RELEASED_LISTED = 16
 
 T = TypeVar("T")
 
@@ -43,6 +48,7 @@ class Channel:
         self.replan_due: float | None = None  # time of the latest reason to replan
         self.last_replan_s = -math.inf
         self.cycles = 0  # cycles run: the join window is offered every few
+        self.released_at: dict[int, float] = {}  # system id -> when its slot was released (listed in windows)
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:
@@ -65,6 +71,21 @@ class Channel:
         self.plan_key = key
         self.plan_id = self.plan_id % 65535 + 1
         return self.plan_id
+
+    def release(self, gone: Sequence[int], planned: Sequence[int], now_s: float) -> None:
+        """A new plan: ``gone`` left it (their slots released), ``planned`` hold a slot in it."""
+        for sysid in gone:
+            self.released_at[sysid] = now_s
+        for sysid in planned:
+            self.released_at.pop(sysid, None)
+
+    def released_ids(self, now_s: float) -> tuple[int, ...]:
+        """The vessels whose slot was released within :data:`RELEASED_LISTED_S`, latest first
+        (at most :data:`MAX_RELEASED_LISTED`): what a join window names."""
+        for sysid in [s for s, t in self.released_at.items() if now_s - t > RELEASED_LISTED_S]:
+            del self.released_at[sysid]
+        latest = sorted(self.released_at, key=lambda s: -self.released_at[s])
+        return tuple(latest[:MAX_RELEASED_LISTED])
 
     def install(self, plan: ChannelPlan, now_s: float) -> None:
         self.plan = plan
@@ -111,4 +132,4 @@ class Channel:
         return list(seen.values())
 
 
-__all__ = ["Channel", "REPLAN_MIN_INTERVAL_S"]
+__all__ = ["Channel", "MAX_RELEASED_LISTED", "RELEASED_LISTED_S", "REPLAN_MIN_INTERVAL_S"]

@@ -269,6 +269,7 @@ class GcsCore(Replanning):
                 v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
                 v.system_status = msg.system_status
                 v.mav_type = msg.type
+                self._heartbeat_in_slot(v, now_s)
             elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH,
                            mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY):
                 if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
@@ -302,6 +303,7 @@ class GcsCore(Replanning):
                         if ack.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
                             v.plan_id_acked = ack.ref
                             v.plan_acked = item.message
+                            v.plan_acked_s = now_s
                             self.registry.hold(vid, -math.inf)  # joined: it speaks every cycle now
                             if v.join_s is None:
                                 v.join_s = round(now_s - self.registry.vessels[vid].first_seen_s, 3)
@@ -407,6 +409,18 @@ class GcsCore(Replanning):
     def _queue_origin(self, v: Vessel) -> None:
         self.transmitter.queue_origin(v, self.config.origin)
 
+    def _heartbeat_in_slot(self, v: Vessel, now_s: float) -> None:
+        """A HEARTBEAT from a vessel that holds its slot: it asks for one again (its telemetry
+        folds the status in, so a vessel in its slot sends none). It gave its slot up after a
+        silence of the GCS, or was told its slot was released: its plan goes again."""
+        plan = self.channel(v.network).plan
+        if (self.config.encoding != "telemetry" or plan is None or plan.slot_of(v.sysid) is None
+                or v.plan_id_acked != plan.plan_id or now_s - v.plan_acked_s < plan.cycle_s):
+            return  # (a HEARTBEAT queued before the plan may follow its acknowledgement)
+        v.plan_id_acked, v.plan_acked = None, None
+        self.stats["rejoins"] = self.stats.get("rejoins", 0) + 1
+        self._queue_plan(v)
+
     def _queue_plan(self, v: Vessel) -> None:
         self.transmitter.queue_plan(v, self.channel(v.network).plan)
 
@@ -452,7 +466,8 @@ class GcsCore(Replanning):
                    and (not records[v.vid].lost or (plan is not None and plan.slot_of(v.sysid) is not None
                                                     and v.plan_id_acked != plan.plan_id))]
         c = self.config
-        return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(c.join_minislot_s, c.join_every_cycles))
+        return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(self.join_minislot_s(ch.network),
+                                                                       c.join_every_cycles))
 
     # ----------------------------------------------------------------- payloads
     def state_payload(self, v: Vessel) -> dict:

@@ -8,7 +8,8 @@ random number of windows that doubles with every unanswered try (binary exponent
 is room (:func:`gcs.linkplan.plan_channel`: a fleet that is still joining has most of the cycle),
 else two minislots taken from the end of the GCS's uplink slot every ``every_cycles``
 cycles (the others carry the link plans). The same message lists the vessels heard and given a slot whose
-OCEANO_LINK_PLAN is still on its way: they stop asking. It goes every cycle while the plan keeps
+OCEANO_LINK_PLAN is still on its way: they stop asking, and those whose slot was released (not
+heard for long), which drop it. It goes every cycle while the plan keeps
 a window or anyone joins, else every ``every_cycles`` cycles, so that a boat switched on later
 still finds one.
 """
@@ -34,7 +35,7 @@ class JoinOffer:
 
 
 def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplanned: bool, minislot_s: float,
-                every_cycles: int) -> JoinOffer | None:
+                every_cycles: int, released: tuple[int, ...] = ()) -> JoinOffer | None:
     """The join window of this cycle (None: none offered).
 
     Parameters
@@ -49,6 +50,8 @@ def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplann
         Whether vessels heard on the channel have no slot yet (a replan is coming).
     minislot_s : float
         One request's airtime and guard (s).
+    released : tuple of int
+        System ids whose slot was released lately: named in the window, they drop it.
     """
     busy = bool(joining) or unplanned
     due = cycle_index % max(1, every_cycles) == 0
@@ -66,7 +69,7 @@ def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplann
         beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s
         n, start, taken = 2, plan.gcs_slot_s - 2 * minislot_s - beacon_s, 2 * minislot_s
     window = JoinWindow(plan.plan_id, round(start, 3), min(n, MAX_MINISLOTS), minislot_s,
-                        tuple(sorted(joining))[:MAX_JOINED])
+                        tuple(sorted(joining))[:MAX_JOINED], released)
     return JoinOffer(window, taken)
 
 

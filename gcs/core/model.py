@@ -159,6 +159,7 @@ class Vessel:
     next_path_id: int = 1
     plan_id_acked: int = -1
     plan_acked: object = None  # the OCEANO_LINK_PLAN (dialect LinkPlan) it acknowledged last
+    plan_acked_s: float = -math.inf  # when (s)
     join_s: float | None = None  # from its first frame to its first slot confirmed (s)
     ages: object = None  # gcs.core.downlink.SampleAges of its oceano samples, once it sends some
     reached: int = -1

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ..linkplan import ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
+from dialect.budget import BITS_PER_BYTE_8N1
+
+from ..linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..vessel_id import STRIDE
 from . import downlink
 from .model import Action, Notice
@@ -91,7 +93,14 @@ class Replanning:
                             uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
                             plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
                             order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
-                            join_minislot_s=c.join_minislot_s)
+                            join_minislot_s=self.join_minislot_s(network))
+
+    def join_minislot_s(self, network: int) -> float:
+        """A join window's minislot on ``network`` (s): the configured one, and the airtime of a
+        signature where the GCS signs (its boats' requests are signed then, 13 B longer)."""
+        c = self.config
+        signed = c.join_minislot_s > 0 and self.channel(network).encoder.signing_key is not None
+        return c.join_minislot_s + (round(SIGNATURE_BYTES * BITS_PER_BYTE_8N1 / c.baud + 0.0005, 3) if signed else 0.0)
 
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])
@@ -102,6 +111,11 @@ class Replanning:
             plan = self._plan_for(active, network, plan_id)
         except LinkPlanError as exc:
             return [Notice("error", f"{exc}{where}")]
+        # Vessels that leave the plan (silent for ``release_slot_after_s``) are told so in the
+        # join windows for a while: one that hears us but is not heard keeps its slot otherwise,
+        # and sends into the vessel that holds it now.
+        before = {s.sysid for s in ch.plan.slots} if ch.plan is not None else set()
+        ch.release([s for s in before if plan.slot_of(s) is None], [s.sysid for s in plan.slots], now_s)
         ch.install(plan, now_s)
         # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
         self.registry.lost_after_s = max(self.config.lost_after_s,

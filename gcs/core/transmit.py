@@ -1,9 +1,10 @@
 """The GCS's turn on the air: each network's cycle opens with the beacon, then the uplink slot.
 
 Every cycle of a network's plan (:mod:`gcs.linkplan`) the GCS sends its HEARTBEAT beacon (the
-boats time their slots from it), the join window when one is due (:mod:`gcs.core.join`), and then, within the bytes its slot holds, one frame per vessel
-per pass, round robin: first the setup each vessel has not acknowledged (origin, link plan),
-then queued commands, then sub-waypoint windows. A vessel that does not yet keep to its slot
+boats time their slots from it), the join window when one is due (:mod:`gcs.core.join`), the
+link plans due to two or more vessels as one frame (a fleet that joins), and then, within the
+bytes its slot holds, one frame per vessel per pass, round robin: first the setup each vessel
+has not acknowledged (origin, link plan), then queued commands, then sub-waypoint windows. A vessel that does not yet keep to its slot
 gets only its setup, so the contended channel carries as little as possible. The slot is
 checked before a frame is encoded, so an unsent frame never takes a sequence number.
 """
@@ -19,7 +20,7 @@ from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import Registry
 from ..uplink import UplinkTiming
 from .channel import Channel
-from .join import join_window
+from .join import MAX_JOINED, join_window
 from .keys import FleetKeys
 from .model import Acked, Action, Notice, Send, Vessel
 
@@ -30,6 +31,9 @@ WINDOW_OVERHEAD_BYTES, WINDOW_POINT_BYTES, MIN_WINDOW_POINTS = 28, 5, 4
 JOIN_FRAME_BYTES = 20
 #: Airtime (s) of a command or setup frame, for its acknowledgement timeout.
 SHORT_FRAME_S = 0.05
+FAST_PLAN_TRIES = 3  # a link plan goes again each cycle until acknowledged, this many times
+MAX_PLAN_RUN = 32  # slots one OCEANO_LINK_PLAN for several vessels can place (its slot_order)
+FOR_MANY_BYTES = 2 + MAX_PLAN_RUN  # OCEANO_LINK_PLAN's slot_step_ms and slot_order: only a plan for several fills them
 
 
 @dataclass(frozen=True)
@@ -80,8 +84,11 @@ class Transmitter:
         plan = ch.plan
         records = self.registry.vessels
         actions: list[Action] = []
-        heartbeat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                  mav.MAV_STATE_ACTIVE, 3)
+        # The beacon's custom_mode (a GCS has no mode) carries the cycle in force (ms): a boat
+        # whose plan has another cycle holds a slot that no longer exists and stops using it
+        # (when the cycle changes, every slot moves).
+        heartbeat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0,
+                                                  min(0xFFFFFFFF, round(plan.cycle_s * 1000)), mav.MAV_STATE_ACTIVE, 3)
         budget = plan.uplink_bytes_per_cycle
         self.stats["beacons"] += 1
         if self.keys.beacon_per_vessel:
@@ -101,14 +108,16 @@ class Transmitter:
             # Vessels heard without a slot, or with one not yet confirmed: where to ask, who is in.
             joining = [v.sysid for v in vessels if plan.slot_of(v.sysid) is not None and v.plan_id_acked != plan.plan_id]
             unplanned = any(plan.slot_of(v.sysid) is None for v in vessels)
-            offer = join_window(plan, ch.cycles, joining, unplanned, join.minislot_s, join.every_cycles)
+            offer = join_window(plan, ch.cycles, joining, unplanned, join.minislot_s, join.every_cycles,
+                                ch.released_ids(now_s))
             taken = int(offer.uplink_taken_s * plan.bytes_per_s) if offer is not None else 0
-            if offer is not None and JOIN_FRAME_BYTES + sig + len(offer.window.joined) + taken <= budget:
+            if offer is not None and self._window_bytes(offer.window) + sig + taken <= budget:
                 frame = ch.encoder.encode(offer.window)
                 budget -= len(frame) + taken
                 self.stats["join_windows"] = self.stats.get("join_windows", 0) + 1
                 for link, addr in dests:
                     actions.append(Send(link, addr, frame))
+            budget = self._plan_for_many(now_s, ch, vessels, budget, dests, actions)
         ch.cycles += 1
         if not vessels:
             return actions
@@ -133,6 +142,55 @@ class Transmitter:
                     break
         return actions
 
+    @staticmethod
+    def _window_bytes(w: dm.JoinWindow) -> int:
+        """An OCEANO_JOIN_WINDOW's frame, unsigned (MAVLink 2 trims the trailing zeros of its lists)."""
+        return JOIN_FRAME_BYTES + (MAX_JOINED + len(w.released) if w.released else len(w.joined))
+
+    def _plan_for_many(self, now_s: float, ch: Channel, vessels: list[Vessel], budget: int,
+                       dests: list[tuple[str, object]], actions: list[Action]) -> int:
+        """The link plans due to go, as one frame when two or more are (a fleet that joins): a frame
+        each took the 12 boats' plans two a cycle, 5 s for 10 of them. Each vessel still
+        acknowledges its own, and what is not acknowledged goes again. Returns the budget left."""
+        plan = ch.plan
+        index = {s.sysid: k for k, s in enumerate(plan.slots)}
+        due: dict[int, Acked] = {}
+        for v in vessels:
+            if v.sysid not in index or self.keys.key_for(v.vid) != ch.encoder.signing_key:
+                continue  # a vessel that holds a key of its own gets its plan signed with it
+            item = next((i for i in v.setup if i.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN), None)
+            if item is not None and item.ref == plan.plan_id and now_s - item.sent_at >= self._wait(item, plan.cycle_s):
+                due[v.sysid] = item
+        if len(due) < 2:
+            return budget
+        first = min(index[s] for s in due)
+        picked = [s for s in due if index[s] - first < MAX_PLAN_RUN]
+        span = max(index[s] for s in picked) - first + 1
+        size = ch.encoder.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN) - FOR_MANY_BYTES + 2 + span
+        if len(picked) < 2 or size > budget:
+            return budget
+        frame = ch.encoder.encode(plan.message_for_many(picked))
+        for s in picked:
+            due[s].sent_at = now_s
+            due[s].retries += 1
+        self.stats["plans_for_many"] = self.stats.get("plans_for_many", 0) + 1
+        self.stats["uplink_bytes"] += len(frame)
+        self.stats["uplink_frames"] += 1
+        actions.extend(Send(link, addr, frame) for link, addr in dests)
+        return budget - len(frame)
+
+    def _wait(self, item: Acked, cycle_s: float) -> float:
+        """How long a setup frame waits for its acknowledgement before it goes again (s).
+
+        A vessel acknowledges a link plan in its slot of the cycle that brought it, so an
+        unacknowledged plan goes again the next cycle (the first :data:`FAST_PLAN_TRIES` times;
+        then at the uplink's timeout, to a vessel that may not hear us): at 5 % loss, a plan
+        lost once cost a joining vessel three cycles.
+        """
+        if item.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN and item.retries < FAST_PLAN_TRIES:
+            return 0.9 * cycle_s
+        return self.timing.timeout(cycle_s, SHORT_FRAME_S)
+
     def _send_to(self, v: Vessel, data: bytes) -> Send | None:
         """To the address of the vessel's last accepted frame."""
         rec = self.registry.vessels.get(v.vid)
@@ -147,8 +205,10 @@ class Transmitter:
         plan = ch.plan
         cycle, encoder, key = plan.cycle_s, ch.encoder, self.keys.key_for(v.vid)
         for item in v.setup:
-            if now_s - item.sent_at >= self.timing.timeout(cycle, SHORT_FRAME_S):
+            if now_s - item.sent_at >= self._wait(item, cycle):
                 extra = SIGNATURE_BYTES if key is not None and encoder.signing_key is None else 0  # its own key
+                if item.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
+                    extra -= FOR_MANY_BYTES  # a vessel's own plan leaves them empty (and MAVLink 2 trims them)
                 if encoder.max_frame_len(item.msgid) + extra > budget:
                     return None, []  # checked before encoding: an unsent frame must not take a seq
                 data = encoder.encode(item.message, key=key)

@@ -30,6 +30,14 @@ class VehicleConfig:
     free_jitter_s : float
         Without a link plan, each frame waits a random time up to this (s) before it goes
         (unscheduled ALOHA access), so that boats started together do not always collide.
+    listen_s : float
+        After switch-on, until it hears a GCS beacon, the boat sends only its HEARTBEAT this long
+        (s; times ``link_time_scale``), then streams freely: boats switched on with their fleet
+        do not bury the GCS's first beacons and join windows under their free streams. 0: stream
+        at once (a boat alone with a standard GCS).
+    plan_timeout_s : float
+        Without a beacon for this long (s; times ``link_time_scale``) the boat gives its slot up,
+        as the GCS releases the slot of a vessel it does not hear (its ``release_slot_after_s``).
     free_rate_hz, free_batch_len : float, int
         Sample rate and batch length before any link plan (a stand-alone boat).
     std_interval_s : float
@@ -89,6 +97,8 @@ class VehicleConfig:
     free_rate_hz: float = 5.0
     free_batch_len: int = 10
     free_jitter_s: float = 0.4
+    listen_s: float = 5.0
+    plan_timeout_s: float = 30.0
     std_interval_s: float = 5.0
     heartbeat_interval_s: float = 1.0
     origin_interval_s: float = 10.0
@@ -111,12 +121,14 @@ class VehicleConfig:
         if self.downlink not in ("telemetry", "batch"):
             raise SimulatorParameterError(f"VehicleConfig.downlink = {self.downlink!r}: need 'telemetry' or 'batch'")
         for name in ("baud", "free_rate_hz", "link_time_scale", "heartbeat_interval_s", "origin_interval_s",
-                     "progress_interval_s", "mission_item_timeout_s", "spacing_m"):
+                     "plan_timeout_s", "progress_interval_s", "mission_item_timeout_s", "spacing_m"):
             if not getattr(self, name) > 0:
                 raise SimulatorParameterError(f"VehicleConfig.{name} = {getattr(self, name)!r}: must be > 0")
         if not 1 <= self.free_batch_len <= 255:
             raise SimulatorParameterError(
                 f"VehicleConfig.free_batch_len = {self.free_batch_len!r}: need 1..255")
+        if not self.listen_s >= 0:
+            raise SimulatorParameterError(f"VehicleConfig.listen_s = {self.listen_s!r}: must be >= 0")
         if not self.queue_frames >= 1:
             raise SimulatorParameterError(f"VehicleConfig.queue_frames = {self.queue_frames!r}: must be >= 1")
         if not self.std_interval_s >= 0:

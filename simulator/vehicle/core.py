@@ -170,8 +170,9 @@ class VehicleCore:
         # The parts, each with its collaborators.
         self.frame = ReportedFrame(origin)
         self.where = Whereabouts(BoatState(self.boot_s))
-        joining = None if cfg.standard_only else Joining(self.sysid, [sysid, int(boot_s * 1000) & 0xFFFFFFFF])
-        self.schedule = LinkSchedule(joining, cfg.link_time_scale)
+        joining = None if cfg.standard_only else Joining(
+            self.sysid, [sysid, int(boot_s * 1000) & 0xFFFFFFFF], self.boot_s, cfg.listen_s)
+        self.schedule = LinkSchedule(joining, cfg.link_time_scale, cfg.plan_timeout_s)
         self.missions = MissionServer(cfg.mission_item_timeout_s, cfg.mission_retries)
         self.tx = Transmitter(self.sysid, self.compid, cfg, self.schedule,
                               seed=[sysid, int(boot_s * 1000) & 0xFFFFFFFF],
@@ -425,6 +426,7 @@ class VehicleCore:
             by at most that much).
         """
         self._tick(now_s)
+        self.schedule.expire(now_s)
         self._apply(self.missions.tick(now_s))
         self.telemetry.periodic(now_s)
         return self.tx.drain(now_s, horizon_s)
@@ -444,7 +446,7 @@ class VehicleCore:
             if m.type == mav.MAV_TYPE_GCS or ev.sysid == self._config.gcs_sysid:
                 self.follower.gcs_heartbeat(now_s)
             if ev.sysid == self._config.gcs_sysid:
-                self.schedule.beacon(now_s)
+                self.schedule.beacon(now_s, m.custom_mode if m.type == mav.MAV_TYPE_GCS else 0)
         elif msgid in COMMAND_MESSAGES:
             self.commands.handle(ev, now_s)
         elif msgid in _ITEMS and m.current == 2:  # a guided goto (MAVProxy's and MAVSDK's older way)

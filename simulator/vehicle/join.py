@@ -2,11 +2,17 @@
 
 Each cycle the GCS announces a join window of minislots (``OCEANO_JOIN_WINDOW``, see
 :mod:`gcs.core.join`). A boat that has heard one and holds no slot keeps off the channel except
-for one minislot, chosen at random, in which it sends its HEARTBEAT; after each try it skips a
+for one minislot, in which it sends its request: the one its system id picks (modulo the
+window's size) until that fails in a window of that size, then one chosen at random; after each try it skips a
 random number of windows drawn from ``[0, cw)``, and ``cw`` doubles up to :data:`CW_MAX`, so that
 boats switched on together spread out instead of colliding again and again. A window that lists
 the boat among those given a slot stops the asking for :data:`HOLD_WINDOWS` windows (its link plan
 is on its way). Sans-IO: times come from the caller, the randomness from a seeded generator.
+
+A boat switched on listens first (``listen_s``, :data:`LISTEN_S` by default): it sends only its 1 Hz HEARTBEAT, which is
+what a GCS needs to know it is there, until it hears a beacon. Boats switched on together used to
+flood the channel with their free streams, and the GCS's first beacons and windows were lost
+under them (12 boats: 93 collisions before the first was heard, 1.4 s in).
 """
 
 from __future__ import annotations
@@ -21,13 +27,18 @@ HOLD_WINDOWS = 3
 WINDOW_TIMEOUT_S = 5.0
 #: After a beacon the boat keeps quiet this long for the window that follows it (s, scaled likewise).
 BEACON_HOLD_S = 2.0
+#: After switch-on, without a beacon, the boat sends only its HEARTBEAT this long (s, scaled likewise;
+#: :attr:`simulator.vehicle.config.VehicleConfig.listen_s`).
+LISTEN_S = WINDOW_TIMEOUT_S
 
 
 class Joining:
     """The asking state of one boat (see the module docstring)."""
 
-    def __init__(self, sysid: int, seed: list[int]) -> None:
+    def __init__(self, sysid: int, seed: list[int], boot_s: float = 0.0, listen_s: float = LISTEN_S) -> None:
         self.sysid = sysid
+        self.boot_s = boot_s
+        self.listen_s = listen_s
         self._rng = np.random.default_rng([*seed, 0x701])
         self.cw = 1
         self.backoff = 0
@@ -38,6 +49,8 @@ class Joining:
         self.attempt: tuple[float, float] | None = None  # [start, end) of the minislot to ask in
         self.attempts = 0
         self.acked = 0
+        self._fixed_n: int | None = None  # the window size of the last request, if it took sysid mod n
+        self._fixed_failed: set[int] = set()  # window sizes in which sysid mod n went unanswered
 
     def active(self, now_s: float, scale: float = 1.0) -> bool:
         """Whether the boat asks only in minislots (a window was heard recently)."""
@@ -50,6 +63,11 @@ class Joining:
         return (self.beacon_s is not None and now_s - self.beacon_s <= BEACON_HOLD_S * scale
                 and now_s - self.first_beacon_s <= WINDOW_TIMEOUT_S * scale)
 
+    def listening(self, now_s: float, scale: float = 1.0) -> bool:
+        """Whether the boat, just switched on and with no beacon or window heard, sends only its
+        HEARTBEAT (then, without a GCS that beacons, it talks freely)."""
+        return self.beacon_s is None and self.heard_s is None and now_s - self.boot_s < self.listen_s * scale
+
     def beacon(self, now_s: float) -> None:
         """A GCS beacon: go quiet, a window is due right after it (it may have been lost)."""
         if self.beacon_s is None or (self.heard_s is None and now_s - self.beacon_s > WINDOW_TIMEOUT_S):
@@ -61,7 +79,7 @@ class Joining:
         self.heard_s = now_s
         if self.sysid in w.joined:
             self.acked += 1
-            self.hold, self.cw, self.backoff, self.attempt = HOLD_WINDOWS, 1, 0, None
+            self.hold, self.cw, self.backoff, self.attempt, self._fixed_n = HOLD_WINDOWS, 1, 0, None, None
             return False
         if self.hold > 0:
             self.hold -= 1
@@ -71,7 +89,15 @@ class Joining:
         if self.backoff > 0:
             self.backoff -= 1
             return False
-        j = int(self._rng.integers(w.minislots))
+        # A request goes in minislot sysid mod n while that has not failed in a window of n
+        # minislots: a fleet numbered 1..N (as fleets are) switched on together then asks
+        # without a single collision in a window of N, and the few left over after a loss are
+        # apart again in a smaller one. Boats that share a residue draw at random instead.
+        if self._fixed_n is not None:
+            self._fixed_failed.add(self._fixed_n)  # asking again: the last request went unanswered
+        n = w.minislots
+        self._fixed_n = n if n not in self._fixed_failed else None
+        j = self.sysid % n if self._fixed_n is not None else int(self._rng.integers(n))
         start = cycle_start_s + (w.start_s + j * w.minislot_s) * scale
         self.attempt = (start, start + w.minislot_s * scale)
         self.attempts += 1
@@ -81,7 +107,8 @@ class Joining:
 
     def slotted(self) -> None:
         """The boat holds a slot now: start afresh if it ever has to ask again."""
-        self.cw, self.backoff, self.hold, self.attempt = 1, 0, 0, None
+        self.cw, self.backoff, self.hold, self.attempt, self._fixed_n = 1, 0, 0, None, None
+        self._fixed_failed.clear()
 
 
-__all__ = ["BEACON_HOLD_S", "CW_MAX", "HOLD_WINDOWS", "Joining", "WINDOW_TIMEOUT_S"]
+__all__ = ["BEACON_HOLD_S", "CW_MAX", "HOLD_WINDOWS", "Joining", "LISTEN_S", "WINDOW_TIMEOUT_S"]

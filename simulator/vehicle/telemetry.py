@@ -235,8 +235,12 @@ class Telemetry:
         return mav.MAV_RESULT_ACCEPTED
 
     def restart_streams(self) -> None:
-        """A new link plan: the streams and the progress report start over on its clock."""
+        """A new link plan: the streams and the progress report start over on its clock. A
+        HEARTBEAT still queued from before goes no more: under the plan the telemetry frames
+        stand for it, and to the GCS a HEARTBEAT from a vessel in its slot asks for a slot again."""
         self._last_progress_cycle = None
+        if self.folds_status:
+            self.tx.discard("heartbeat")
         for msgid in STANDARD_STREAMS:
             self._next_due.pop(msgid, None)
 
@@ -255,9 +259,14 @@ class Telemetry:
         """Queue what is due at ``now_s``."""
         cfg = self.config
         tx = self.tx
-        quiet = self.schedule.quiet(now_s)  # then the request in its minislot is all that goes
-        if not self.folds_status and not quiet and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
+        # Without a slot the request in its minislot is all that goes; just switched on, the
+        # HEARTBEAT alone (it tells a GCS the boat is there).
+        quiet = self.schedule.quiet(now_s)
+        beat = not quiet or self.schedule.listening(now_s)
+        if not self.folds_status and beat and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
             tx.queue(self.heartbeat(), key="heartbeat")
+        if quiet:
+            return
         for msgid in STANDARD_STREAMS:
             if self._due(msgid, now_s, self.stream_interval_s(msgid)):
                 tx.queue(self.message(msgid, now_s), key=msgid)

@@ -4,7 +4,8 @@
 beacon (the GCS HEARTBEAT) sets: the boat's time-division slot in each cycle; without a plan,
 the minislot it asks for one in (:mod:`simulator.vehicle.join`).
 :class:`Transmitter` holds two queues (acknowledgements, which are never dropped, and periodic
-telemetry, bounded and refreshed in place by key) and drains them on the boat's turn: frame
+telemetry, bounded and refreshed in place by key) and the join request, and drains them on the
+boat's turn (the request alone in its minislot while the boat asks for a slot): frame
 ``k`` starts when frame ``k − 1`` has left (its airtime at the radio's baud rate, at least
 ``min_gap_s``), and under a link plan only if it ends inside the slot it starts in. Without a
 plan each burst waits a random time first (unscheduled ALOHA access). It packs and, with a
@@ -44,28 +45,65 @@ class FitsSlot(Protocol):
 class LinkSchedule:
     """The link plan in force (None: ask in join windows, or send freely) and the last beacon."""
 
-    def __init__(self, joining: Joining | None = None, time_scale: float = 1.0) -> None:
+    def __init__(self, joining: Joining | None = None, time_scale: float = 1.0, plan_timeout_s: float = math.inf) -> None:
         self.plan: LinkPlan | None = None  # times in simulated seconds
         self.beacon_s: float | None = None
         self.beacons = 0
         self.joining = joining
         self.time_scale = time_scale
+        self.plan_timeout_s = plan_timeout_s
+        self.plans_dropped: dict[str, int] = {}  # why: "released" (named by the GCS), "silence", "cycle"
+
+    def drop_plan(self, why: str) -> None:
+        """Give the slot up: the boat asks for one again (or, hearing no GCS, talks freely)."""
+        self.plan = None
+        self.plans_dropped[why] = self.plans_dropped.get(why, 0) + 1
+        if self.joining is not None:
+            self.joining.slotted()
+
+    def expire(self, now_s: float) -> None:
+        """Drop the plan after ``plan_timeout_s`` (times the time scale) without a beacon: the
+        GCS releases the slot of a vessel it does not hear for as long, and may have given it
+        to another; a boat that comes back in range then asks for a slot again."""
+        if self.plan is not None and self.beacon_s is not None and \
+                now_s - self.beacon_s > self.plan_timeout_s * self.time_scale:
+            self.drop_plan("silence")
 
     def asking(self, now_s: float) -> bool:
         """Without a plan, whether the boat asks for a slot in join windows (else it sends freely)."""
         return self.plan is None and self.joining is not None and self.joining.active(now_s, self.time_scale)
 
     def quiet(self, now_s: float) -> bool:
-        """Without a plan: whether the periodic telemetry is held back (asking, or a window is due)."""
-        return self.plan is None and self.joining is not None and (
-            self.joining.active(now_s, self.time_scale) or self.joining.quiet(now_s, self.time_scale))
+        """Without a plan: whether the periodic telemetry is held back (listening after switch-on,
+        asking, or a window is due)."""
+        j, k = self.joining, self.time_scale
+        return self.plan is None and j is not None and (j.listening(now_s, k) or j.active(now_s, k)
+                                                        or j.quiet(now_s, k))
+
+    def listening(self, now_s: float) -> bool:
+        """Just switched on and no beacon heard: only the HEARTBEAT goes, freely."""
+        return self.plan is None and self.joining is not None and self.joining.listening(now_s, self.time_scale)
+
+    def holding(self, now_s: float) -> bool:
+        """Without a plan, whether periodic telemetry already queued is held back too (a beacon
+        was heard and its window may follow): only answers go, so that a plain GCS that sends
+        HEARTBEATs but no window is answered (its commands, its mission protocol)."""
+        return self.quiet(now_s) and not self.listening(now_s)
 
     def ask_window(self, now_s: float) -> tuple[float, float] | None:
         """The minislot the boat asks in, if it is still to come or under way."""
         att = self.joining.attempt if self.joining is not None else None
         return att if att is not None and att[1] > now_s + 1e-9 else None
 
-    def beacon(self, now_s: float) -> None:
+    def beacon(self, now_s: float, cycle_ms: int = 0) -> None:
+        """The GCS's beacon at ``now_s``; ``cycle_ms`` the cycle it says is in force (0: unsaid).
+
+        A plan of another cycle is dropped: when the GCS changes the cycle every slot moves, and
+        a boat still sending in its old one (its new plan not yet heard) sends into the others'
+        slots and the GCS's own, where its new plan would come (the 12-boat demo, when the plan
+        went from a 1 s to a 2 s cycle: three boats unheard for 30 s, then released)."""
+        if self.plan is not None and cycle_ms and abs(cycle_ms - self.plan.cycle_s / self.time_scale * 1000) > 1.0:
+            self.drop_plan("cycle")
         self.beacon_s = now_s
         self.beacons += 1
         if self.joining is not None and self.plan is None:
@@ -139,6 +177,7 @@ class Transmitter:
                  signing_clock: Callable[[], float] | None = None) -> None:
         self.config = config
         self.schedule = schedule
+        self.sysid = sysid
         self._mav = mav.MAVLink(None, sysid, compid)
         self._scratch = mav.MAVLink(None, sysid, compid)  # lengths without spending a sequence number
         self._signing_clock = signing_clock if signing_key is not None else None
@@ -148,12 +187,13 @@ class Transmitter:
                 m.signing.sign_outgoing = True
         self._acks: deque[_Out] = deque()
         self._telem: deque[_Out] = deque()
+        self._request: _Out | None = None  # the join request, for the minislot the boat asks in
         self._busy_until = -math.inf
         # Without a link plan the boats share the channel unscheduled (pure ALOHA): each frame
         # waits a random time first, so boats stepped in lockstep do not collide every time.
         self._aloha = np.random.default_rng(seed)
         self._free_at: float | None = None
-        self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0}
+        self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0, "requests_missed": 0}
 
     def queue(self, msg, *, ack: bool = False, key: object = None) -> None:
         """Queue ``msg``: as an acknowledgement (first out, never dropped) or as telemetry.
@@ -176,6 +216,14 @@ class Transmitter:
             self.stats["telemetry_dropped"] += 1
         self._telem.append(out)
 
+    def queue_request(self, msg) -> None:
+        """The request to send in the minislot the boat asks in (replaces one not yet sent)."""
+        self._request = _Out(msg, True)
+
+    def discard(self, key: object) -> None:
+        """Drop the queued telemetry of ``key`` (not yet sent)."""
+        self._telem = deque(o for o in self._telem if o.key != key)
+
     def holds(self, msg) -> bool:
         """Whether ``msg`` still waits in a queue (it may have been dropped)."""
         return any(o.msg is msg for o in self._telem) or any(o.msg is msg for o in self._acks)
@@ -192,21 +240,18 @@ class Transmitter:
     def drain(self, now_s: float, horizon_s: float = 0.0) -> list[bytes]:
         """The frames that start before ``now_s + horizon_s`` (see :meth:`VehicleCore.poll`)."""
         schedule = self.schedule
+        if schedule.asking(now_s):
+            # Joining: nothing goes but the request, in the minislot the boat asks in; the GCS's
+            # beacon, window and uplink, and the other boats' requests, are not run over.
+            return self._drain_request(now_s, horizon_s)
+        holding = schedule.holding(now_s)
         frames: list[bytes] = []
-        while self._acks or self._telem:
+        while self._acks or (self._telem and not holding):
             start = max(now_s, self._busy_until)
             if start > now_s + horizon_s + 1e-9:
                 break  # the transmitter is still busy with the previous frame
             plan = schedule.plan
-            asking = plan is None and schedule.asking(start)
-            if asking:
-                # Joining: nothing goes but in the minislot the boat asks in.
-                window = schedule.ask_window(start)
-                if window is None or window[0] > now_s + horizon_s + 1e-9:
-                    break
-                start = max(start, window[0])
-                slot_end = window[1]
-            elif plan is not None:
+            if plan is not None:
                 window = schedule.slot_window(start)
                 if window is None:
                     nxt = schedule.next_slot_start(start)
@@ -237,7 +282,7 @@ class Transmitter:
             if not out.length:
                 out.length = len(out.msg.pack(self._scratch))
             air = self.airtime_s(out.length)
-            slotted = plan is not None or asking
+            slotted = plan is not None
             oversize = slotted and air > slot_end - window[0] + 1e-9
             if oversize and not out.ack:
                 q.popleft()  # could never fit a slot: drop it rather than block the queue
@@ -254,6 +299,23 @@ class Transmitter:
             self._free_at = None
         return frames
 
+    def _drain_request(self, now_s: float, horizon_s: float) -> list[bytes]:
+        """Joining: the request alone, in the minislot the boat asks in; a request that no longer
+        fits its minislot is dropped (a later window brings another)."""
+        out, window = self._request, self.schedule.ask_window(now_s)
+        if out is None or window is None:
+            return []
+        start = max(now_s, self._busy_until, window[0])
+        if start > now_s + horizon_s + 1e-9:
+            return []
+        self._request = None
+        frame = self._pack(out.msg)
+        if start + self.airtime_s(len(frame)) > window[1] + 1e-9:
+            self.stats["requests_missed"] += 1  # packed (a sequence number spent) but never on the air
+            return []
+        self._busy_until = start + max(self.airtime_s(len(frame)), self.config.min_gap_s)
+        return [frame]
+
     def _pack(self, msg) -> bytes:
         if self._signing_clock is not None:
             sig = self._mav.signing
@@ -267,11 +329,11 @@ class Transmitter:
     def next_wakeup_s(self, now_s: float) -> float:
         """Earliest time after which :meth:`drain` may return something new (a hint)."""
         t = now_s + 0.05
+        if self.schedule.asking(now_s):
+            window = self.schedule.ask_window(now_s)
+            return max(now_s, self._busy_until, window[0]) if window is not None and self._request else t
         if self._acks or self._telem:
             t = min(t, max(self._busy_until, now_s))
-            if self.schedule.asking(now_s):
-                window = self.schedule.ask_window(now_s)
-                return max(t, window[0]) if window is not None else now_s + 0.05
             if self.schedule.plan is None and self._free_at is not None:
                 t = max(t, self._free_at)
             if self.schedule.plan is not None and self.schedule.slot_window(now_s) is None:

@@ -138,7 +138,13 @@ class OceanoUplink:
         try:
             plan = LinkPlan.from_mavlink(ev.message)
         except DialectError:
-            self._ack(ev, MSG_LINK_PLAN, ev.message.plan_id, Result.INVALID)
+            if ev.message.target_system != 0:  # a plan for several vessels is not this one's to refuse
+                self._ack(ev, MSG_LINK_PLAN, ev.message.plan_id, Result.INVALID)
+            return
+        if plan.target_system == 0 and ev.sysid != self.config.gcs_sysid:
+            return  # only the GCS plans for several vessels
+        plan = plan.for_vessel(self.tx.sysid)  # a plan for several vessels (a fleet that joins): our slot
+        if plan is None:
             return
         ok = (plan.cycle_s > 0 and plan.slot_len_s > 0 and plan.sample_rate_hz > 0 and plan.batch_len >= 1
               and plan.slot_start_s + plan.slot_len_s <= plan.cycle_s + 1e-9)
@@ -156,17 +162,30 @@ class OceanoUplink:
     def _on_join_window(self, ev: Frame, now_s: float) -> None:
         """Without a slot: ask in one of its minislots (with backoff); the HEARTBEAT is the request."""
         joining = self.schedule.joining
-        if ev.sysid != self.config.gcs_sysid or self.schedule.plan is not None or joining is None:
+        if ev.sysid != self.config.gcs_sysid or joining is None:
             return
         try:
             w = JoinWindow.from_mavlink(ev.message)
         except DialectError:
             return
-        cycle_start = self.schedule.beacon_s if self.schedule.beacon_s is not None else now_s
-        if joining.window(w, cycle_start, now_s, self.config.link_time_scale):
-            # The request goes first out: the origin report while the GCS has not set one (then
-            # the GCS need not send the origin it already holds), else the HEARTBEAT.
-            self.tx.queue(self.telemetry.join_request(), ack=True)
+        if self.schedule.plan is not None:
+            if self.tx.sysid not in w.released:
+                return
+            # The GCS released our slot (it did not hear us for long): another vessel may hold
+            # it now. Drop it and ask again, from this window on.
+            self.schedule.drop_plan("released")
+            self.telemetry.restart_streams()
+        k = self.config.link_time_scale
+        cycle_start = self.schedule.beacon_s
+        if cycle_start is None or now_s - cycle_start > w.start_s * k:
+            # This cycle's beacon was lost (the window follows it in the GCS's burst, and the
+            # window's start is after the burst): the beacon ended as this frame began. Timing
+            # from an older beacon put every request in the past (10 boats' in one cycle).
+            cycle_start = now_s - self.tx.airtime_s(len(ev.raw)) * k
+        if joining.window(w, cycle_start, now_s, k):
+            # The request: the origin report while the GCS has not set one (then the GCS need
+            # not send the origin it already holds), else the HEARTBEAT.
+            self.tx.queue_request(self.telemetry.join_request())
 
 
 __all__ = ["OceanoUplink", "UPLINK_MESSAGES"]

@@ -24,8 +24,8 @@ from simulator.radio import RadioChannel, RadioParams
 MISSION = load_mission(bundled_mission_path())
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_twelve_boats_switched_on_together_join_at_5_percent_loss(seed: int) -> None:
+@pytest.mark.parametrize("seed", range(1, 21))
+def test_twelve_boats_switched_on_together_hold_slots_within_5_cycles_at_5_percent_loss(seed: int) -> None:
     core = GcsCore(CoreConfig(origin=MISSION.origin))
     sim = SimFleet(12, MISSION.origin, seed=seed)
     radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
@@ -37,13 +37,14 @@ def test_twelve_boats_switched_on_together_join_at_5_percent_loss(seed: int) -> 
         h.run(0.1)
         slot_at.update({c.sysid: h.t_s for c in sim.cores if c.schedule.plan is not None and c.sysid not in slot_at})
     assert len(slot_at) == 12, sorted(slot_at)
-    assert max(slot_at.values()) <= 16.0  # the issue asks 5 cycles; measured 10-14 (benchmarks/channel.py)
-    assert not [w for w in warnings if "retries" in w]  # no command or window out of retries while joining
-    # The issue asks for no loss declared at all; seed 2 still has one boat declared lost for a
-    # moment just after it got its slot (see the report): at most one is allowed here.
-    assert len([w for w in warnings if "lost" in w]) <= 1, warnings
     plan = core.plan
     assert (len(plan.slots), plan.rate_hz, plan.cycle_s) == (12, 5.0, 1.0)
+    # The issue's target: 5 cycles (measured 1.3-4.3 s over 40 seeds, benchmarks/channel.py).
+    assert max(slot_at.values()) <= 5 * plan.cycle_s
+    h.run(5.0)  # the last plans acknowledged
+    assert not [w for w in warnings if "retries" in w]  # no command or window out of retries while joining
+    assert not [w for w in warnings if "lost" in w], warnings
+    assert all(v.plan_id_acked == plan.plan_id for v in core.vessels.values())
     before = radio.stats.collisions
     h.run(10.0)
     assert radio.stats.collisions == before  # once joined the slots hold
@@ -129,3 +130,47 @@ def test_a_lost_vessel_still_gets_its_moved_slot_so_a_fleet_does_not_cascade_int
     assert all(c.schedule.plan is not None and c.schedule.plan.plan_id == core.plan.plan_id or
                core.vessels[c.sysid].plan_id_acked == core.plan.plan_id for c in sim.cores)
     assert radio.stats.collisions - collisions < 60, radio.stats.collisions - collisions
+
+
+def test_a_vessel_whose_slot_was_released_drops_it_and_joins_again_without_sending_into_another() -> None:
+    """Boat 2 hears the GCS but is not heard for longer than ``release_slot_after_s``: its slot is
+    released and boat 3 moves into it. Named in the join windows, boat 2 drops its old slot and
+    asks again, instead of sending into boat 3's when it is heard again (every cycle, both lost)."""
+    core = GcsCore(CoreConfig(origin=MISSION.origin))
+    sim = SimFleet(3, MISSION.origin, seed=3)
+    radio = RadioChannel(RadioParams(loss_p=0.0), seed=3)
+    h = Harness(core, sim, radio, keep_states=False)
+    h.run(10.0)
+    first, mid, last = (s.sysid for s in core.plan.slots)  # in the order they joined
+    boat = sim.cores[mid - 1].schedule
+    old = boat.plan
+    assert old is not None and old.plan_id == core.plan.plan_id
+    h.muted_boats.add(mid)
+    h.run(35.0)  # not heard for 35 s: lost, then its slot released (30 s)
+    assert [s.sysid for s in core.plan.slots] == [first, last]
+    assert core.plan.slot_of(last).start_s == pytest.approx(old.slot_start_s)  # the last boat moved into it
+    assert boat.plans_dropped == {"released": 1} and boat.plan is None
+    h.muted_boats.clear()
+    collisions = radio.stats.collisions
+    h.run(10.0)
+    assert [s.sysid for s in core.plan.slots] == [first, last, mid]  # asked again, got the next slot
+    assert boat.plan.slot_start_s == pytest.approx(core.plan.slot_of(mid).start_s)
+    assert radio.stats.collisions == collisions
+    assert not any(r.lost for r in core.registry.vessels.values())
+
+
+def test_a_boat_that_hears_no_beacon_for_plan_timeout_s_gives_its_slot_up() -> None:
+    core = GcsCore(CoreConfig(origin=MISSION.origin))
+    sim = SimFleet(1, MISSION.origin, seed=1)
+    h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.0), seed=1), keep_states=False)
+    h.run(5.0)
+    schedule = sim.cores[0].schedule
+    assert schedule.plan is not None
+    h.gcs_muted = True  # the GCS off the air: no beacon
+    h.run(29.0)
+    assert schedule.plan is not None  # within plan_timeout_s (30 s) the slot is kept
+    h.run(2.0)
+    assert schedule.plan is None and schedule.plans_dropped == {"silence": 1}
+    h.gcs_muted = False
+    h.run(5.0)
+    assert schedule.plan is not None and schedule.plan.plan_id == core.plan.plan_id  # joined again

@@ -217,9 +217,11 @@ def test_console_json_gets_the_fleet_then_every_put(proc_cleanup):
         reader = LineReader(proc)
         records: list = []
         # The initial query: every vessel's latest state at once (the console subscribed
-        # before it queried, so from here on it sees every put).
-        assert reader.until(lambda r: len(_states(r, "get")) == 3, records)
-        assert sorted(p["sysid"] for p in _states(records, "get")) == [1, 2, 3]
+        # before it queried, so from here on it sees every put). A console whose querier
+        # learnt of the source only after its first query asks again (SourceMatching), so a
+        # vessel may come twice; each is its latest state.
+        assert reader.until(lambda r: {p["sysid"] for p in _states(r, "get")} == {1, 2, 3}, records)
+        assert all(p["n"] == -1 for p in _states(records, "get"))
         rounds = 20
         for n in range(rounds):
             for sysid in (1, 2, 3):

@@ -68,13 +68,16 @@ def test_beacon_origin_and_link_plan_then_retry_until_acked() -> None:
     assert names[0] == "HEARTBEAT" and first[0].sysid == 255  # the cycle's beacon leads
     assert "OCEANO_ORIGIN" in names and "OCEANO_LINK_PLAN" in names
     plan = next(f.message for f in first if f.message.msgname == "OCEANO_LINK_PLAN")
-    # Not acknowledged: sent again after the timeout, not before.
-    assert "OCEANO_LINK_PLAN" not in [f.message.msgname for f in _decode(core.tick(1.0))]
-    assert "OCEANO_LINK_PLAN" in [f.message.msgname for f in _decode(core.tick(3.0))]
+    # Not acknowledged in its cycle (a vessel acknowledges its plan in the slot that follows):
+    # the plan goes again the next cycle, FAST_PLAN_TRIES times in all; the origin waits for the
+    # uplink's timeout. Then the plan waits for the timeout too (a vessel that may not hear us).
+    sent = {t: [f.message.msgname for f in _decode(core.tick(t))] for t in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)}
+    assert [t for t, names in sent.items() if "OCEANO_LINK_PLAN" in names] == [1.0, 2.0, 5.0]
+    assert [t for t, names in sent.items() if "OCEANO_ORIGIN" in names] == [3.0, 6.0]
     enc = Encoder(1, 1)
     for msgid, ref in ((mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0), (mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id)):
-        core.receive("l", "boat", enc.encode(dm.UplinkAck(msgid, ref, dm.Result.ACCEPTED)), 3.1)
-    later = [f.message.msgname for t in (6.0, 9.0) for f in _decode(core.tick(t))]
+        core.receive("l", "boat", enc.encode(dm.UplinkAck(msgid, ref, dm.Result.ACCEPTED)), 6.1)
+    later = [f.message.msgname for t in (7.0, 9.0, 12.0) for f in _decode(core.tick(t))]
     assert "OCEANO_LINK_PLAN" not in later and "OCEANO_ORIGIN" not in later
 
 
@@ -215,3 +218,24 @@ def test_state_positions_agree_with_the_geodetic_conversion_of_paths() -> None:
         lat, lon = core._geodetic(x, y)
         ref_lat, ref_lon = to_geodetic(x, y, core.config.origin)
         assert abs(lat - float(ref_lat)) * 111_000 < 0.02 and abs(lon - float(ref_lon)) * 60_000 < 0.02
+
+
+def test_link_plans_due_together_go_as_one_frame_and_each_vessel_acknowledges_its_own() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0))
+    for sysid in (1, 2, 3):
+        core.receive("l", "radio", _boat_frames(sysid, realistic_samples(5))[0], 0.0)
+    plans = [f.message for f in _decode(core.tick(0.0)) if f.message.msgname == "OCEANO_LINK_PLAN"]
+    assert len(plans) == 1 and plans[0].target_system == 0  # one frame, not three
+    many = dm.LinkPlan.from_mavlink(plans[0])
+    assert many.slot_order == (1, 2, 3)
+    for sysid in (1, 2, 3):  # each reads the slot its own plan would have given it
+        own = core.plan.message_for(sysid)
+        assert (many.for_vessel(sysid).slot_start_s, many.for_vessel(sysid).slot_len_s) == pytest.approx(
+            (own.slot_start_s, own.slot_len_s))
+    # Vessel 2 acknowledges; the next cycle's plan names only the two still silent.
+    core.receive("l", "radio", Encoder(2, 1).encode(
+        dm.UplinkAck(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, many.plan_id, dm.Result.ACCEPTED)), 0.5)
+    again = [dm.LinkPlan.from_mavlink(f.message) for f in _decode(core.tick(1.0))
+             if f.message.msgname == "OCEANO_LINK_PLAN"]
+    assert [p.slot_order for p in again] == [(1, 0, 3)]
+    assert core.stats["plans_for_many"] == 2

@@ -82,7 +82,9 @@ def test_each_network_gets_its_own_beacon_plan_and_targets() -> None:
         beacons = [f for f in frames if f.message.msgname == "HEARTBEAT"]
         assert len(beacons) == 2 and {b.sysid for b in beacons} == {255}
         plans = [f.message for f in frames if f.message.msgname == "OCEANO_LINK_PLAN"]
-        assert sorted(p.target_system for p in plans) == [5, 6][:n_boats]
+        # Each vessel's own plan, or one plan for the vessels of its slot_order (two found at once).
+        addressed = {s for p in plans for s in (dm.LinkPlan.from_mavlink(p).slot_order or (p.target_system,)) if s}
+        assert addressed == set([5, 6][:n_boats])
         assert {p.plan_id for p in plans} == {core.plans[0 if link == "radio0" else 1].plan_id}
     # Commands name the vessel id; the frame names the system id on that vessel's network.
     with pytest.raises(CommandError, match="vessel 2005 is not known"):

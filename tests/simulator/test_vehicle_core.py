@@ -30,7 +30,8 @@ from simulator.vehicle import RoverMode, VehicleConfig
 ORIGIN = GeoOrigin(57.0525, 9.9270)
 
 
-STANDALONE = {"free_jitter_s": 0.0, "free_batch_len": 5, "std_interval_s": 1.0}
+# Alone on its channel, a boat has nobody to listen for before it streams (listen_s 0).
+STANDALONE = {"free_jitter_s": 0.0, "free_batch_len": 5, "std_interval_s": 1.0, "listen_s": 0.0}
 
 
 class Bench:

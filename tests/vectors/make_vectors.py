@@ -18,7 +18,7 @@ import numpy as np
 from dialect import codec
 from dialect import telemetry_codec as tc
 from dialect.budget import realistic_samples
-from dialect.messages import (Guidance, GuidanceMode, LinkPlan, Origin, PathAck, PathWindow, Result,
+from dialect.messages import (Guidance, GuidanceMode, JoinWindow, LinkPlan, Origin, PathAck, PathWindow, Result,
                               SampleBatch, Telemetry, UplinkAck, Valid, VesselSample, WINDOW_LAST)
 from dialect.stream import Encoder
 
@@ -75,6 +75,10 @@ def messages():
     for name, t in telemetry_cases():
         yield name, t
     yield "ack", UplinkAck(54006, 11, Result.ACCEPTED)
+    yield "link_plan_for_many", LinkPlan(0, 12, 5.0, 5, 1.0, 0.128, 0.065, 0.0, target_component=0, step_mult=STEPS,
+                                         slot_step_s=0.07, slot_order=(4, 0, 7, 9))
+    yield "join_window", JoinWindow(12, 0.823, 3, 0.03, (4, 9))
+    yield "join_window_released", JoinWindow(12, 0.823, 3, 0.03, (4, 9), (7,))
 
 
 def build() -> dict:
