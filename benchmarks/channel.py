@@ -15,8 +15,9 @@ simulated clock, :class:`gcs.sitl.harness.Harness`):
    delivered sample rate per boat, the sample age at the GCS p50/p99, collisions, the join time
    (switch-on to slot), the channel's utilisation, for today's encoding (OCEANO_TELEMETRY, the
    join windows) and the one before it (OCEANO_SAMPLE_BATCH + HEARTBEAT + PATH_ACK, the peer).
-3. The join target: 12 boats switched on together at 5 % loss, ``--join-seeds`` seeded runs: the
-   time to the last boat's slot in seconds and cycles, and any loss declared or retries run out.
+3. The join target: 12 boats switched on within a second (``--join-spread``) at 5 % loss,
+   ``--join-seeds`` seeded runs: the time from the first switch-on to the last boat's slot in
+   seconds and cycles, and any loss declared or retries run out.
 """
 
 from __future__ import annotations
@@ -220,18 +221,22 @@ def join_trace(n: int, seconds: float, seed: int, mission) -> None:
     print(f"  join: {max(joined.values()) if len(joined) == n else math.inf:.1f} s")
 
 
-def join_runs(n: int, seeds: int, seconds: float, mission) -> None:
-    """The join target: ``n`` boats switched on together at 5 % loss, once per seed: the time to
-    the last boat's slot, in seconds and in cycles of the plan, and what was declared lost or ran
-    out of retries meanwhile (the GCS's warnings), next to the collisions on the way."""
+def join_runs(n: int, seeds: int, seconds: float, mission, spread_s: float = 0.0) -> None:
+    """The join target: ``n`` boats switched on together (within ``spread_s``, at seeded random
+    times) at 5 % loss, once per seed: the time from the first switch-on to the last boat's slot,
+    in seconds and in cycles of the plan, and what was declared lost or ran out of retries
+    meanwhile (the GCS's warnings), next to the collisions on the way."""
     from gcs.core import Notice
 
-    print(f"\n3. join: {n} boats switched on together, 5 % loss, seeds 1-{seeds} (to the last boat's slot)")
+    within = f" within {spread_s:g} s" if spread_s else ""
+    print(f"\n3. join: {n} boats switched on together{within}, 5 % loss, seeds 1-{seeds} "
+          "(from the first switch-on to the last boat's slot)")
     print(f"  {'seed':>4} {'join s':>6} {'cycles':>6} {'plans':>5} {'for many':>8} {'coll':>4} {'lost':>4} {'out of retries':>14}")
     times: list[float] = []
     for seed in range(1, seeds + 1):
         core = GcsCore(CoreConfig(origin=mission.origin))
-        sim = SimFleet(n, mission.origin, seed=seed)
+        on = np.random.default_rng([seed, 0x50]).uniform(0.0, spread_s, n) if spread_s else None
+        sim = SimFleet(n, mission.origin, seed=seed, switch_on_s=None if on is None else list(on - on.min()))
         radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
         h = Harness(core, sim, radio, keep_states=False)
         warnings: list[str] = []
@@ -259,6 +264,8 @@ def main() -> None:
                         help="only trace the join of N boats (the plan and who holds it, as it changes)")
     parser.add_argument("--join-seeds", type=int, default=20, metavar="K",
                         help="the join of 12 boats is run with seeds 1..K (0: not at all)")
+    parser.add_argument("--join-spread", type=float, default=1.0, metavar="S",
+                        help="the 12 boats are switched on at random within S seconds (0: at once)")
     args = parser.parse_args()
     if args.join_trace:
         join_trace(args.join_trace, args.seconds, args.seed, load_mission(bundled_mission_path()))
@@ -266,7 +273,7 @@ def main() -> None:
     levers()
     fleets(args.seconds, args.max_boats, args.seed)
     if args.join_seeds:
-        join_runs(12, args.join_seeds, args.seconds, load_mission(bundled_mission_path()))
+        join_runs(12, args.join_seeds, args.seconds, load_mission(bundled_mission_path()), args.join_spread)
 
 
 if __name__ == "__main__":

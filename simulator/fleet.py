@@ -67,6 +67,10 @@ class SimFleet:
     utc_at_boot_s : float, optional
         Instead, in a simulated-clock run: the Unix time at the fleet's start; each boat's UTC
         is then this plus the simulated time since (see :class:`~simulator.vehicle.VehicleCore`).
+    switch_on_s : sequence of float, optional
+        When each boat is switched on (s, not before the fleet's start; default: all at the
+        start). Until then its vehicle core is off: :meth:`on` is False, and a harness neither
+        polls it nor hands it frames (its boat floats, as a boat at its mooring does).
     """
 
     def __init__(self, n_boats: int, origin: GeoOrigin, *, mission: Mission | None = None,
@@ -74,9 +78,12 @@ class SimFleet:
                  guidance: GuidanceParams | None = None, sensors: SensorParams | None = None,
                  datagram: bool = True, x0: np.ndarray | None = None, signing_key: bytes | None = None,
                  boat_keys: dict[int, bytes] | None = None, sign_telemetry: bool = False,
-                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None) -> None:
+                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None,
+                 switch_on_s: Sequence[float] | None = None) -> None:
         if n_boats < 1:
             raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
+        if switch_on_s is not None and (len(switch_on_s) != n_boats or not all(t >= 0 for t in switch_on_s)):
+            raise SimulatorParameterError(f"switch_on_s = {switch_on_s!r}: need {n_boats} times >= 0 (s)")
         if not (1 <= sysid_base and sysid_base + n_boats - 1 <= 254):
             raise SimulatorParameterError(
                 f"sysid_base = {sysid_base!r} with {n_boats} boats: system ids must stay in 1..254")
@@ -102,8 +109,9 @@ class SimFleet:
         for i in range(n_boats):
             sysid = sysid_base + i
             keys = [k for k in (boat_keys.get(sysid), signing_key) if k is not None]
+            boot_s = self.fleet.t_s + (float(switch_on_s[i]) if switch_on_s is not None else 0.0)
             core = VehicleCore(sysid, self.fleet.followers[i], origin, cfg,
-                               boot_s=self.fleet.t_s, datagram=datagram, signing_keys=keys or None,
+                               boot_s=boot_s, datagram=datagram, signing_keys=keys or None,
                                sign_telemetry=sign_telemetry and bool(keys), signing_clock=signing_clock,
                                utc_at_boot_s=utc_at_boot_s)
             self.fleet.followers[i] = core.guidance  # the fleet's loop now runs through the vehicle
@@ -124,6 +132,10 @@ class SimFleet:
     def t_s(self) -> float:
         """Time of the physics (s): the start of the next control tick."""
         return self.fleet.t_s
+
+    def on(self, i: int, t_s: float) -> bool:
+        """Whether boat ``i``'s vehicle core is switched on at ``t_s``."""
+        return t_s >= self.cores[i].boot_s - 1e-9
 
     def _state(self, i: int) -> BoatState:
         # The navigation filter has fused the readings of the tick that started one period ago:

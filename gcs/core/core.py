@@ -442,6 +442,11 @@ class GcsCore(Replanning):
             if ch.cycle_due(now_s):
                 if ch.replan_due is not None:  # the cycle sends the plan: make it current
                     actions.extend(self._replan_pending(now_s, ch.network))
+                    # This cycle runs on the new plan: the next beacon is its cycle away. (It was
+                    # the old cycle's: at the 12-boat demo's 1 s -> 2 s switch the beacon came 1 s
+                    # in, on top of the boats that had the new plan, so those that missed it kept
+                    # a phase 1 s off, sent over the next beacons, and two were never heard.)
+                    ch.restart_cycle(now_s)
                 actions.extend(self._cycle(now_s, ch.network))
         # Link reports, each vessel a period after its last (a heap of due times: with a
         # thousand vessels a scan of all of them at every tick cost 5 % of a core).

@@ -60,6 +60,13 @@ def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplann
         return None
     start = plan.join_start_s
     n = int(plan.join_len_s / minislot_s + 1e-9)
+    if busy and n >= 2:
+        # Vessels are joining: the window takes all the free time after the slots but one
+        # minislot (the plan keeps a share of it free otherwise). Its minislots are what the
+        # requests of a fleet switched on together spread over; at 9 of 12 planned, the plan's
+        # share gave 4 minislots to 3-5 requests.
+        beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s
+        n = max(n, int((plan.cycle_s - beacon_s - plan.contention_s - start) / minislot_s + 1e-9) - 1)
     taken = 0.0
     if n < 2:
         # The channel is full: the window comes out of the GCS's slot, and only every few

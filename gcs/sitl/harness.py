@@ -111,6 +111,8 @@ class Harness:
             self.t_s = round(self.t_s + self.dt_s, 9)
             self.sim.advance_to(self.t_s)
             for i, core in enumerate(self.sim.cores):
+                if not self.sim.on(i, self.t_s):
+                    continue  # not switched on yet
                 for frame in core.poll(self.t_s):
                     if core.sysid in self.muted_boats:
                         self.stats.muted_frames += 1
@@ -128,8 +130,9 @@ class Harness:
                     actions += self.gcs.receive("radio", "relay", d.data, d.t_s)
                 else:
                     self.stats.delivered_to_boats += 1
-                    for core in self.sim.cores:  # radio is broadcast
-                        core.receive(d.data, d.t_s)
+                    for i, core in enumerate(self.sim.cores):  # radio is broadcast
+                        if self.sim.on(i, d.t_s):
+                            core.receive(d.data, d.t_s)
             for a in actions:
                 if isinstance(a, Send):
                     if self.gcs_muted:

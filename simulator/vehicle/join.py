@@ -3,16 +3,18 @@
 Each cycle the GCS announces a join window of minislots (``OCEANO_JOIN_WINDOW``, see
 :mod:`gcs.core.join`). A boat that has heard one and holds no slot keeps off the channel except
 for one minislot, in which it sends its request: the one its system id picks (modulo the
-window's size) until that fails in a window of that size, then one chosen at random; after each try it skips a
-random number of windows drawn from ``[0, cw)``, and ``cw`` doubles up to :data:`CW_MAX`, so that
-boats switched on together spread out instead of colliding again and again. A window that lists
-the boat among those given a slot stops the asking for :data:`HOLD_WINDOWS` windows (its link plan
-is on its way). Sans-IO: times come from the caller, the randomness from a seeded generator.
+window's size) until that fails in a window of that size or of a multiple of it, then one
+chosen at random. After a random pick it skips a random number of windows drawn from
+``[0, cw)``, and ``cw`` doubles up to :data:`CW_MAX`, so that boats switched on together spread
+out instead of colliding again and again. A window that lists the boat among those given a slot
+stops the asking for :data:`HOLD_WINDOWS` windows (its link plan is on its way). Sans-IO: times
+come from the caller, the randomness from a seeded generator.
 
-A boat switched on listens first (``listen_s``, :data:`LISTEN_S` by default): it sends only its 1 Hz HEARTBEAT, which is
-what a GCS needs to know it is there, until it hears a beacon. Boats switched on together used to
-flood the channel with their free streams, and the GCS's first beacons and windows were lost
-under them (12 boats: 93 collisions before the first was heard, 1.4 s in).
+A boat switched on listens first (``listen_s``, :data:`LISTEN_S` by default): it sends only its
+1 Hz HEARTBEAT, which is what a GCS needs to know it is there, until it hears a beacon. Boats
+switched on together used to flood the channel with their free streams, and the GCS's first
+beacons and windows were lost under them (12 boats: 93 collisions before the first was heard,
+1.4 s in).
 """
 
 from __future__ import annotations
@@ -90,19 +92,22 @@ class Joining:
             self.backoff -= 1
             return False
         # A request goes in minislot sysid mod n while that has not failed in a window of n
-        # minislots: a fleet numbered 1..N (as fleets are) switched on together then asks
-        # without a single collision in a window of N, and the few left over after a loss are
-        # apart again in a smaller one. Boats that share a residue draw at random instead.
+        # minislots or of a multiple of n: a fleet numbered 1..N (as fleets are) switched on
+        # together then asks without a single collision in a window of N, and the few left over
+        # after a loss are apart again in a smaller one. Boats that share a residue draw at
+        # random instead.
         if self._fixed_n is not None:
             self._fixed_failed.add(self._fixed_n)  # asking again: the last request went unanswered
         n = w.minislots
-        self._fixed_n = n if n not in self._fixed_failed else None
+        # (Two ids that share a residue modulo m share it modulo every divisor of m.)
+        self._fixed_n = n if all(m % n for m in self._fixed_failed) else None
         j = self.sysid % n if self._fixed_n is not None else int(self._rng.integers(n))
         start = cycle_start_s + (w.start_s + j * w.minislot_s) * scale
         self.attempt = (start, start + w.minislot_s * scale)
         self.attempts += 1
-        self.backoff = int(self._rng.integers(self.cw))
-        self.cw = min(2 * self.cw, CW_MAX)
+        if self._fixed_n is None:  # a fixed minislot that fails is left at once, without backing off
+            self.backoff = int(self._rng.integers(self.cw))
+            self.cw = min(2 * self.cw, CW_MAX)
         return True
 
     def slotted(self) -> None:

@@ -24,10 +24,12 @@ from simulator.radio import RadioChannel, RadioParams
 MISSION = load_mission(bundled_mission_path())
 
 
-@pytest.mark.parametrize("seed", range(1, 21))
-def test_twelve_boats_switched_on_together_hold_slots_within_5_cycles_at_5_percent_loss(seed: int) -> None:
+def _join(seed: int, spread_s: float = 0.0) -> tuple[GcsCore, SimFleet, RadioChannel, Harness, dict, list]:
+    """12 boats switched on together (at seeded random times within ``spread_s``), 5 % loss, run
+    until all hold a slot (at most 20 s): the time each got it, and the GCS's warnings."""
+    on = np.random.default_rng([seed, 0x50]).uniform(0.0, spread_s, 12) if spread_s else None
     core = GcsCore(CoreConfig(origin=MISSION.origin))
-    sim = SimFleet(12, MISSION.origin, seed=seed)
+    sim = SimFleet(12, MISSION.origin, seed=seed, switch_on_s=None if on is None else list(on - on.min()))
     radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
     h = Harness(core, sim, radio, keep_states=False)
     warnings: list[str] = []
@@ -36,6 +38,12 @@ def test_twelve_boats_switched_on_together_hold_slots_within_5_cycles_at_5_perce
     while h.t_s < 20.0 and len(slot_at) < 12:
         h.run(0.1)
         slot_at.update({c.sysid: h.t_s for c in sim.cores if c.schedule.plan is not None and c.sysid not in slot_at})
+    return core, sim, radio, h, slot_at, warnings
+
+
+@pytest.mark.parametrize("seed", range(1, 21))
+def test_twelve_boats_switched_on_together_hold_slots_within_5_cycles_at_5_percent_loss(seed: int) -> None:
+    core, sim, radio, h, slot_at, warnings = _join(seed)
     assert len(slot_at) == 12, sorted(slot_at)
     plan = core.plan
     assert (len(plan.slots), plan.rate_hz, plan.cycle_s) == (12, 5.0, 1.0)
@@ -48,6 +56,16 @@ def test_twelve_boats_switched_on_together_hold_slots_within_5_cycles_at_5_perce
     before = radio.stats.collisions
     h.run(10.0)
     assert radio.stats.collisions == before  # once joined the slots hold
+
+
+@pytest.mark.parametrize("seed", range(1, 11))
+def test_twelve_boats_switched_on_within_a_second_join_without_loss_or_retries_run_out(seed: int) -> None:
+    core, _, _, h, slot_at, warnings = _join(seed, spread_s=1.0)
+    assert len(slot_at) == 12, sorted(slot_at)
+    # From the first switch-on: 2.2-5.3 s in seeds 1-40 but one, 7.3 s (benchmarks/channel.py).
+    assert max(slot_at.values()) <= 8.0 * core.plan.cycle_s
+    h.run(5.0)
+    assert not [w for w in warnings if "retries" in w or "lost" in w], warnings
 
 
 def test_the_folded_status_reaches_the_gcs_and_its_mavlink_out() -> None:

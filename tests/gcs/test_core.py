@@ -239,3 +239,27 @@ def test_link_plans_due_together_go_as_one_frame_and_each_vessel_acknowledges_it
              if f.message.msgname == "OCEANO_LINK_PLAN"]
     assert [p.slot_order for p in again] == [(1, 0, 3)]
     assert core.stats["plans_for_many"] == 2
+
+
+def test_a_plan_that_changes_the_cycle_at_a_cycle_start_times_the_next_beacon_by_its_own_cycle() -> None:
+    core = GcsCore(CoreConfig(cycle_s=1.0))
+
+    def heard(sysid: int, t: float) -> None:
+        core.receive("l", "radio", _boat_frames(sysid, realistic_samples(5))[0], t)
+
+    for sysid in range(1, 12):
+        heard(sysid, 0.0)
+    for t in (0.0, 1.0, 2.0):
+        core.tick(t)
+    heard(12, 2.8)  # replanned at once: 12 still fit a 1 s cycle
+    core.tick(2.8)
+    heard(13, 2.9)  # within REPLAN_MIN_INTERVAL_S: replanned when the next cycle starts
+    beacons = []
+    for t in np.arange(2.9, 7.5, 0.05):
+        for f in _decode(core.tick(round(float(t), 2))):
+            if f.message.msgname == "HEARTBEAT" and f.sysid == 255:
+                beacons.append((round(float(t), 2), f.message.custom_mode))
+    assert core.plan.cycle_s == 2.0 and len(core.plan.slots) == 13
+    # The cycle that starts at 3.0 runs on the 2 s plan it carries: the next beacons at 5.0 and
+    # 7.0 (they were at 4.0, the old cycle's, and every other boat's phase was 1 s off).
+    assert beacons == [(3.0, 2000), (5.0, 2000), (7.0, 2000)]

@@ -113,6 +113,17 @@ def test_the_fixed_minislot_is_left_for_a_random_one_once_it_failed_in_a_window_
     a.backoff = b.backoff = 0
     assert a.window(w3, 200.0, 200.0) and b.window(w3, 200.0, 200.0)
     assert (a.attempt[0] - 200.0, b.attempt[0] - 200.0) == (1.0, 2.0)
+    # Not in a window of a divisor of 4, where 1 and 5 share a residue again: drawn at random.
+    c, d = Joining(1, [1, 0]), Joining(5, [5, 0])
+    assert c.window(w, 0.0, 0.0) and d.window(w, 0.0, 0.0)  # both in minislot 1 of 4
+    w2 = _window(start_s=0.0, minislots=2, minislot_s=1.0)
+    picks = []
+    for k in range(1, 9):
+        c.backoff = d.backoff = 0
+        c.window(w2, 10.0 * k, 10.0 * k)
+        d.window(w2, 10.0 * k, 10.0 * k)
+        picks.append((c.attempt[0] - 10.0 * k, d.attempt[0] - 10.0 * k))
+    assert any(p != (1.0, 1.0) for p in picks)
 
 
 def test_a_plan_for_several_vessels_round_trips_and_refuses_what_it_cannot_say() -> None:
