@@ -49,7 +49,7 @@ class Channel:
         self.last_replan_s = -math.inf
         self.cycles = 0  # cycles run: the join window is offered every few
         self.released_at: dict[int, float] = {}  # system id -> when its slot was released (listed in windows)
-        self._scheduled_with = 0.0  # the cycle length ``next_cycle_s`` was counted with (s)
+        self.cycle_start_s: float | None = None  # of the cycle :meth:`cycle_due` last started
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:
@@ -114,17 +114,15 @@ class Channel:
         if self.plan is None or due is None or now_s < due:
             return False
         missed = math.floor((now_s - due) / self.plan.cycle_s)
-        self.next_cycle_s = due + (missed + 1) * self.plan.cycle_s
-        self._scheduled_with = self.plan.cycle_s  # the cycle the next start was counted with
+        self.cycle_start_s = due + missed * self.plan.cycle_s
+        self.next_cycle_s = self.cycle_start_s + self.plan.cycle_s
         return True
 
-    def restart_cycle(self, now_s: float) -> None:
+    def restart_cycle(self) -> None:
         """The cycle that :meth:`cycle_due` just started runs on a plan installed since: the next
         one starts a cycle of that plan after this one's start."""
-        if self.plan is not None and self.next_cycle_s is not None:
-            start = self.next_cycle_s - self._scheduled_with
-            self.next_cycle_s = start + self.plan.cycle_s
-            self._scheduled_with = self.plan.cycle_s
+        if self.plan is not None and self.cycle_start_s is not None:
+            self.next_cycle_s = self.cycle_start_s + self.plan.cycle_s
 
     def round_robin(self, vessels: Sequence[T]) -> list[T]:
         """``vessels`` in this cycle's uplink order: each cycle starts one further along."""

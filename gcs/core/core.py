@@ -446,7 +446,7 @@ class GcsCore(Replanning):
                     # the old cycle's: at the 12-boat demo's 1 s -> 2 s switch the beacon came 1 s
                     # in, on top of the boats that had the new plan, so those that missed it kept
                     # a phase 1 s off, sent over the next beacons, and two were never heard.)
-                    ch.restart_cycle(now_s)
+                    ch.restart_cycle()
                 actions.extend(self._cycle(now_s, ch.network))
         # Link reports, each vessel a period after its last (a heap of due times: with a
         # thousand vessels a scan of all of them at every tick cost 5 % of a core).

@@ -174,7 +174,6 @@ class OceanoUplink:
             # The GCS released our slot (it did not hear us for long): another vessel may hold
             # it now. Drop it and ask again, from this window on.
             self.schedule.drop_plan("released")
-            self.telemetry.restart_streams()
         k = self.config.link_time_scale
         cycle_start = self.schedule.beacon_s
         if cycle_start is None or now_s - cycle_start > w.start_s * k:
