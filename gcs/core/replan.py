@@ -5,7 +5,7 @@ A mixin of :class:`~gcs.core.core.GcsCore` (its tables: ``vessels``, ``channels`
 streams as contention airtime), the plan :func:`gcs.linkplan.plan_channel` makes of it at the
 configured rate, and the rule that replans a network at most every
 :data:`~gcs.core.channel.REPLAN_MIN_INTERVAL_S` when vessels come and go. A new plan is queued
-to every vessel whose slot moved; the lost timeout follows the longest cycle.
+to every vessel whose slot moved; the lost timeout follows the longest cycle (:func:`lost_timeout_s`).
 """
 
 from __future__ import annotations
@@ -22,6 +22,24 @@ from .model import Action, Notice
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
 #: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
 LOST_CYCLES = 2.5
+
+
+def lost_timeout_s(lost_after_s: float, asked_cycle_s: float, cycle_s: float) -> float:
+    """Silence (s) after which a vessel is lost, on a plan of ``cycle_s`` where ``cycle_s`` was
+    asked (``asked_cycle_s``) and ``lost_after_s`` configured (for the asked cycle).
+
+    At the asked cycle the configured silence holds (never less than :data:`LOST_CYCLES`
+    cycles). A plan that stretches the cycle (12 boats at 5 Hz take a 2 s cycle where 1 s was
+    asked) keeps the frames that silence allows: the configured silence stretched by as much,
+    and half a cycle more, so that the last of them is missed whole rather than raced by the
+    slot's jitter. A vessel speaks once a cycle: 2.5 cycles declared it lost when two frames in
+    a row were missed (one cycle in a hundred where one frame in ten is missed: 43-50 false
+    alarms in the sped-up 12-boat demo); the default's 3 s at 1 s then takes three on 7 s.
+    """
+    out = max(lost_after_s, LOST_CYCLES * cycle_s)
+    if cycle_s > asked_cycle_s:
+        out = max(out, lost_after_s * cycle_s / asked_cycle_s + 0.5 * cycle_s)
+    return out
 
 
 class Replanning:
@@ -118,8 +136,8 @@ class Replanning:
         ch.release([s for s in before if plan.slot_of(s) is None], [s.sysid for s in plan.slots], now_s)
         ch.install(plan, now_s)
         # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
-        self.registry.lost_after_s = max(self.config.lost_after_s,
-                                         LOST_CYCLES * max(p.cycle_s for p in self.plans.values()))
+        self.registry.lost_after_s = lost_timeout_s(self.config.lost_after_s, self.config.cycle_s,
+                                                    max(p.cycle_s for p in self.plans.values()))
         for slot in plan.slots:
             v = self.vessels[network * STRIDE + slot.sysid]
             if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):

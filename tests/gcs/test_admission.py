@@ -10,6 +10,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.core import CoreConfig, Forget, GcsCore, Publish, Send
+from gcs.core.replan import lost_timeout_s
 
 FLEET = bytes(range(32))
 BOAT2 = bytes(range(100, 132))
@@ -134,6 +135,27 @@ def test_the_lost_timeout_follows_a_long_cycle() -> None:
         lost += [a for a in core.tick(k * cycle) if type(a).__name__ == "Alive" and not a.alive]
     assert not lost
     assert np.isclose(core.status(0.0)["lost_after_s"], core.registry.lost_after_s)
+
+
+def test_a_stretched_cycle_keeps_the_frames_the_lost_timeout_allows() -> None:
+    assert lost_timeout_s(3.0, 1.0, 1.0) == 3.0  # the cycle asked: the configured silence
+    assert lost_timeout_s(3.0, 4.0, 4.0) == 10.0  # never less than 2.5 cycles
+    assert lost_timeout_s(3.0, 1.0, 2.0) == 7.0  # stretched x2: 6 s and half a cycle
+    core = GcsCore(CoreConfig(lost_after_s=3.0, rate_hz=5.0, cycle_s=1.0))
+    for sysid in range(1, 16):  # fifteen boats stretch the asked 1 s cycle
+        core.receive("l", ("h", sysid), _frames(sysid, n=5)[0], 0.0)
+    core.tick(0.0)
+    cycle = core.plan.cycle_s
+    assert cycle > 1.0 and np.isclose(core.registry.lost_after_s, 3.5 * cycle)
+    # Boat 1 misses two frames in a row (cycles 2, 3), then three (6, 7, 8); the rest miss none.
+    lost = {}
+    for k in range(1, 10):
+        for sysid in range(1, 16):
+            if not (sysid == 1 and k in (2, 3, 6, 7, 8)):
+                core.receive("l", ("h", sysid), _frames(sysid, n=5)[0], k * cycle - 0.01)
+        for t in (k * cycle, (k + 0.5) * cycle):
+            lost.update({(a.vid, k): t for a in core.tick(t) if type(a).__name__ == "Alive" and not a.alive})
+    assert list(lost) == [(1, 8)] and np.isclose(lost[(1, 8)], 8.5 * cycle)
 
 
 def test_a_path_ack_past_the_paths_end_is_taken_only_up_to_it() -> None:
