@@ -25,16 +25,17 @@ LOST_CYCLES = 2.5
 
 
 def lost_timeout_s(lost_after_s: float, asked_cycle_s: float, cycle_s: float) -> float:
-    """Silence (s) after which a vessel is lost, on a plan of ``cycle_s`` where ``cycle_s`` was
-    asked (``asked_cycle_s``) and ``lost_after_s`` configured (for the asked cycle).
+    """Silence (s) after which a vessel is lost, on a plan of ``cycle_s`` where ``asked_cycle_s``
+    was asked and ``lost_after_s`` configured for it.
 
     At the asked cycle the configured silence holds (never less than :data:`LOST_CYCLES`
     cycles). A plan that stretches the cycle (12 boats at 5 Hz take a 2 s cycle where 1 s was
     asked) keeps the frames that silence allows: the configured silence stretched by as much,
     and half a cycle more, so that the last of them is missed whole rather than raced by the
     slot's jitter. A vessel speaks once a cycle: 2.5 cycles declared it lost when two frames in
-    a row were missed (one cycle in a hundred where one frame in ten is missed: 43-50 false
-    alarms in the sped-up 12-boat demo); the default's 3 s at 1 s then takes three on 7 s.
+    a row were missed (one cycle in a hundred where one frame in ten is missed: 20-21 false
+    alarms in the sped-up 12-boat demo's missions, 1-4 now); the default's 3 s at 1 s takes
+    three frames on a 2 s cycle too, in 7 s.
     """
     out = max(lost_after_s, LOST_CYCLES * cycle_s)
     if cycle_s > asked_cycle_s:

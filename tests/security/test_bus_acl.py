@@ -181,7 +181,7 @@ def test_console_liveliness_token_is_not_seen(bus: Bus) -> None:
         bus.gcs.declare_alive(1)
         assert live.wait(lambda keys: f"{PREFIX}/vessel/1/alive" in keys, WAIT_S)
         # On a loaded machine a lone liveliness query now and then comes back without a token
-        # the subscriber has seen (CI, once): the union of three queries, each checked alone.
+        # the subscriber has seen (CI, once): up to three queries, each checked alone.
         answers = []
         for _ in range(3):
             answers.append(sorted(str(r.ok.key_expr) for r in operator.liveliness().get(
