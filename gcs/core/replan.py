@@ -34,8 +34,8 @@ def lost_timeout_s(lost_after_s: float, asked_cycle_s: float, cycle_s: float) ->
     and half a cycle more, so that the last of them is missed whole rather than raced by the
     slot's jitter. A vessel speaks once a cycle: 2.5 cycles declared it lost when two frames in
     a row were missed (one cycle in a hundred where one frame in ten is missed: 20-21 false
-    alarms in the sped-up 12-boat demo's missions, 1-4 now); the default's 3 s at 1 s takes
-    three frames on a 2 s cycle too, in 7 s.
+    alarms in the sped-up 12-boat demo's missions, 1-4 now). The default's 3 s, stretched to
+    the demo's 2 s cycle, is 7 s: three frames missed in a row.
     """
     out = max(lost_after_s, LOST_CYCLES * cycle_s)
     if cycle_s > asked_cycle_s:
