@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, field
 
 from .bus.keys import every_vessel
-from .bus.mesh import Claim, GcsSeen, MeshEvent, Presence, alive_names
+from .bus.mesh import Claim, GcsSeen, MeshEvent, Presence, alive_names, wait_for_transport
 from .errors import NotOwner
 from .vessel_id import STRIDE
 
@@ -202,6 +202,8 @@ class MeshShell:
         role = self.role
         notes = []
         if role.standby:
+            if self.bus.config.connect:
+                wait_for_transport(self.bus.session, self.timeout_s)
             if role.standby_for not in alive_names(self.bus.session, self.bus.fleet, self.timeout_s):
                 notes.append(f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it appears, "
                              "and taking over only once it has gone")
@@ -211,7 +213,7 @@ class MeshShell:
                 if reply.ok is not None:
                     self._on_path(reply.ok.payload.to_bytes())
         else:
-            self.presence.settle(self.timeout_s)
+            self.presence.settle(self.timeout_s, connects=bool(self.bus.config.connect))
             role.first_term(self.presence.check_free(role.networks, self.timeout_s))
             self.presence.claim(role.networks, role.term)
             role.claimed(time.monotonic())

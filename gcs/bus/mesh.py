@@ -114,6 +114,21 @@ class ClaimSeen:
 MeshEvent = GcsSeen | ClaimSeen
 
 
+def wait_for_transport(session: zenoh.Session, timeout_s: float, step_s: float = 0.01) -> bool:
+    """Wait until ``session`` has a transport to a router or a peer (at most ``timeout_s``);
+    True if it has one. Zenoh opens a peer before it has connected, and until then every
+    liveliness query is answered empty."""
+    import time
+
+    end = time.monotonic() + timeout_s
+    info = session.info
+    while not (list(info.routers_zid()) or list(info.peers_zid())):
+        if time.monotonic() >= end:
+            return False
+        time.sleep(step_s)
+    return True
+
+
 class Presence:
     """One GCS's tokens on the bus and its view of the others (events on :attr:`events`).
 
@@ -154,27 +169,45 @@ class Presence:
 
     def others(self, timeout_s: float = 2.0, queries: int = 2, gap_s: float = 0.1) -> dict[int, Claim]:
         """The owner of each network among the other GCS processes' claims: the union of
-        ``queries`` liveliness queries ``gap_s`` apart. On a loaded machine a lone query now and
-        then comes back without claims another one just saw (CI, once in five runs), and a
-        claim check that misses a claim would let two GCS serve one network."""
+        ``queries`` liveliness queries ``gap_s`` apart and of what a liveliness subscriber with
+        history, declared for the while, has been told. On a loaded machine a lone query now and
+        then comes back without claims another one just saw (CI, once in five runs; here, two
+        queries in a row once in about 360 checks), and a claim check that misses a claim would
+        let two GCS serve one network."""
         import time
 
-        seen: list[Claim] = []
-        for k in range(max(1, queries)):
-            if k:
-                time.sleep(gap_s)
-            seen += [c for c in claims(self.session, self.fleet, timeout_s) if c.name != self.name]
-        return winners(seen)
+        pushed: list[Claim] = []
 
-    def settle(self, timeout_s: float = 2.0, step_s: float = 0.1) -> None:
+        def on_claim(s: zenoh.Sample) -> None:
+            if s.kind == zenoh.SampleKind.PUT:
+                pushed.extend(_claims_of([_AsReply(s)]))
+
+        sub = self.session.liveliness().declare_subscriber(every_claim(self.fleet), on_claim, history=True)
+        try:
+            seen: list[Claim] = []
+            for k in range(max(1, queries)):
+                if k:
+                    time.sleep(gap_s)
+                seen += claims(self.session, self.fleet, timeout_s)
+        finally:
+            sub.undeclare()
+        return winners([c for c in seen + pushed if c.name != self.name])
+
+    def settle(self, timeout_s: float = 2.0, step_s: float = 0.1, connects: bool = False) -> None:
         """Wait until two queries of the claims, ``step_s`` apart, agree (at most ``timeout_s``).
 
         A session that has just joined a mesh gets an empty answer to its first query before the
-        routes to the others' tokens are in place; the second one sees them.
+        routes to the others' tokens are in place; the second one sees them. A session that
+        ``connects`` to a mesh (``BusConfig.connect``) first waits for its first router or peer:
+        zenoh opens a peer before its transport is up, and until then every query is empty, so two
+        empty answers in a row prove nothing (CI: both came back empty 0.1 s apart on a loaded
+        machine, and a claimed network looked free).
         """
         import time
 
         end = time.monotonic() + timeout_s
+        if connects:
+            wait_for_transport(self.session, timeout_s)
         last = None
         while time.monotonic() < end:
             found = set(claims(self.session, self.fleet, timeout_s))

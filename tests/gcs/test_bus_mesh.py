@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import queue
+import socket
+import threading
+import time
 
 import pytest
 
@@ -19,6 +22,77 @@ def _next(events: queue.Queue, want) -> object:
             return ev
 
 
+class _LateRelay:
+    """A TCP relay on 127.0.0.1 that starts listening only when :meth:`open` is called and then
+    pipes every connection to ``target`` (host, port): a router that a peer cannot reach yet."""
+
+    def __init__(self, target: tuple[str, int]) -> None:
+        self.target = target
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            self.port = s.getsockname()[1]
+        self._socks: list[socket.socket] = []
+
+    def open(self) -> None:
+        server = socket.create_server(("127.0.0.1", self.port))
+        self._socks.append(server)
+        threading.Thread(target=self._accept, args=(server,), daemon=True).start()
+
+    def _accept(self, server: socket.socket) -> None:
+        while True:
+            try:
+                a, _ = server.accept()
+            except OSError:
+                return
+            b = socket.create_connection(self.target)
+            self._socks += [a, b]
+            for src, dst in ((a, b), (b, a)):
+                threading.Thread(target=self._pipe, args=(src, dst), daemon=True).start()
+
+    @staticmethod
+    def _pipe(src: socket.socket, dst: socket.socket) -> None:
+        try:
+            while data := src.recv(65536):
+                dst.sendall(data)
+        except OSError:
+            pass
+
+    def close(self) -> None:
+        for s in self._socks:
+            try:
+                s.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+            s.close()
+
+
+def test_a_peer_that_reaches_its_router_late_still_sees_the_claims_before_it_checks():
+    # Zenoh opens a peer before its transport is up, and until then every liveliness query is
+    # empty: two empty answers 0.1 s apart let a claimed network look free (CI, once). settle
+    # waits for the transport first.
+    endpoint = free_endpoint()
+    with FleetBus(BusConfig(fleet="m", listen=(endpoint,))) as router:
+        alpha = Presence(router.session, "m", "alpha").start()
+        alpha.claim([1], term=1)
+        host, port = endpoint.removeprefix("tcp/").split(":")
+        relay = _LateRelay((host, int(port)))
+        peer = FleetBus(BusConfig(fleet="m", mode="peer", connect=(f"tcp/127.0.0.1:{relay.port}",), listen=(),
+                                  reconnect_period_s=(0.05, 0.1))).open()
+        try:
+            bravo = Presence(peer.session, "m", "bravo").start()
+            threading.Timer(0.5, relay.open).start()
+            t0 = time.monotonic()
+            bravo.settle(WAIT_S, connects=True)
+            assert time.monotonic() - t0 >= 0.5  # it waited for the relay
+            with pytest.raises(NetworkClaimed, match="network 1: already owned by GCS 'alpha'"):
+                bravo.check_free([1])
+            bravo.close()
+        finally:
+            peer.close()
+            relay.close()
+        alpha.close()
+
+
 def test_claims_are_seen_refused_when_taken_and_gone_with_their_session():
     endpoint = free_endpoint()
     with FleetBus(BusConfig(fleet="m", listen=(endpoint,))) as router:
@@ -27,7 +101,7 @@ def test_claims_are_seen_refused_when_taken_and_gone_with_their_session():
         alpha.claim([0, 1], term=1)
         peer = FleetBus(BusConfig(fleet="m", mode="peer", connect=(endpoint,), listen=())).open()
         bravo = Presence(peer.session, "m", "bravo").start()
-        bravo.settle(WAIT_S)
+        bravo.settle(WAIT_S, connects=True)
         with pytest.raises(NetworkClaimed, match="network 1: already owned by GCS 'alpha' \\(term 1\\)"):
             bravo.check_free([1, 2])
         assert bravo.check_free([2, 3]) == {0: Claim(0, 1, "alpha"), 1: Claim(1, 1, "alpha")}
