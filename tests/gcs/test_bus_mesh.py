@@ -78,9 +78,10 @@ def test_a_peer_that_reaches_its_router_late_still_sees_the_claims_before_it_che
         relay = _LateRelay((host, int(port)))
         peer = FleetBus(BusConfig(fleet="m", mode="peer", connect=(f"tcp/127.0.0.1:{relay.port}",), listen=(),
                                   reconnect_period_s=(0.05, 0.1))).open()
+        late = threading.Timer(0.5, relay.open)
         try:
             bravo = Presence(peer.session, "m", "bravo").start()
-            threading.Timer(0.5, relay.open).start()
+            late.start()
             t0 = time.monotonic()
             bravo.settle(WAIT_S, connects=True)
             assert time.monotonic() - t0 >= 0.5  # it waited for the relay
@@ -88,6 +89,8 @@ def test_a_peer_that_reaches_its_router_late_still_sees_the_claims_before_it_che
                 bravo.check_free([1])
             bravo.close()
         finally:
+            late.cancel()
+            late.join()
             peer.close()
             relay.close()
         alpha.close()
