@@ -20,6 +20,7 @@ import queue
 import re
 import socket
 import threading
+import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -118,8 +119,6 @@ def wait_for_transport(session: zenoh.Session, timeout_s: float, step_s: float =
     """Wait until ``session`` has a transport to a router or a peer (at most ``timeout_s``);
     True if it has one. Zenoh opens a peer before it has connected, and until then every
     liveliness query is answered empty."""
-    import time
-
     end = time.monotonic() + timeout_s
     info = session.info
     while not (list(info.routers_zid()) or list(info.peers_zid())):
@@ -171,11 +170,9 @@ class Presence:
         """The owner of each network among the other GCS processes' claims: the union of
         ``queries`` liveliness queries ``gap_s`` apart and of what a liveliness subscriber with
         history, declared for the while, has been told. On a loaded machine a lone query now and
-        then comes back without claims another one just saw (CI, once in five runs; here, two
-        queries in a row once in about 360 checks), and a claim check that misses a claim would
-        let two GCS serve one network."""
-        import time
-
+        then comes back without claims another one just saw (CI, once in five runs; two queries
+        in a row, once in about 360 checks on a loaded development machine), and a claim check
+        that misses a claim would let two GCS serve one network."""
         pushed: list[Claim] = []
 
         def on_claim(s: zenoh.Sample) -> None:
@@ -203,8 +200,6 @@ class Presence:
         empty answers in a row prove nothing (CI: both came back empty 0.1 s apart on a loaded
         machine, and a claimed network looked free).
         """
-        import time
-
         end = time.monotonic() + timeout_s
         if connects:
             wait_for_transport(self.session, timeout_s)
