@@ -195,6 +195,9 @@ class MavlinkOutConfig(_Table):
 
     url: str
     network: Annotated[int, Meta(ge=0, le=MAX_NETWORK)] = 0
+    #: The operators' key file (oceano keys create): clients sign with it, the proxy signs its output
+    #: with it. Never the fleet key or a boat's (a ConfigError); required when the GCS signs its links.
+    signing_key: str | None = None
     #: With a signing key: unsigned clients still get telemetry and read-only answers.
     read_only_unsigned: bool = False
 
@@ -406,17 +409,26 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             raise ConfigError(f"{w}: link[{i}].url: {exc}") from exc
     if not cfg.links:
         raise ConfigError(f"{w}: link: at least one link is needed")
+    outs = []
     for i, out in enumerate(cfg.mavlink_outs):
+        where = "mavlink_out" if len(cfg.mavlink_outs) == 1 else f"mavlink_out[{i}]"
         try:
             parse_url(out.url)
         except LinkUrlError as exc:
-            where = "mavlink_out" if len(cfg.mavlink_outs) == 1 else f"mavlink_out[{i}]"
             raise ConfigError(f"{w}: {where}.url: {exc}") from exc
+        if out.signing_key is not None:
+            path = _resolve(base, out.signing_key)
+            if not path.exists():
+                raise ConfigError(f"{w}: {where}.signing_key = {out.signing_key!r}: no such file ({path})")
+            out = replace(out, signing_key=str(path))
+        outs.append(out)
     try:
         roster = tuple(check_vessel(v) for v in cfg.admission.roster)
     except VesselIdError as exc:
         raise ConfigError(f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})") from None
     changes: dict[str, Any] = {"source": w}
+    if any(o.signing_key for o in outs):  # the operators' key files, resolved
+        changes["mavlink_out"] = outs[0] if isinstance(cfg.mavlink_out, MavlinkOutConfig) else tuple(outs)
     for name in ("tlog", "states_out", "state_db"):
         if getattr(cfg, name) is not None:
             changes[name] = str(_resolve(base, getattr(cfg, name)))

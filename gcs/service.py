@@ -119,6 +119,10 @@ class GcsService:
         vessel_keys = load_vessel_keys(config.signing_key_dir) if config.signing_key_dir else {}
         # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
         self.core = GcsCore(core_config(config), signing_key=key, vessel_keys=vessel_keys, wall=wall)
+        from .proxy.keys import proxy_signings
+
+        # The operators' own keys, checked now (ConfigError), before any link or endpoint opens.
+        self._proxy_signings = proxy_signings(config, key, vessel_keys, wall)
         self.bus = bus
         if mesh is not None:
             self.core.transmitter.fenced = mesh.role.fenced  # the transmit gate is the role's
@@ -181,13 +185,11 @@ class GcsService:
             self.core.add_link(name, datagram=is_datagram(link), network=lc.network,
                                accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
-        for out in self.config.mavlink_outs:
-            from .proxy import CoreFleet, ProxyCore, ProxySigning
+        for out, signing in zip(self.config.mavlink_outs, self._proxy_signings):
+            from .proxy import CoreFleet, ProxyCore
             from .proxy.shell import ProxyEndpoint
 
             fleet = CoreFleet(self.core, self._execute, network=out.network)
-            key = self.core.keys.encoder_key  # the fleet key: clients sign with it too (QGC, MAVProxy)
-            signing = None if key is None else ProxySigning(key, out.read_only_unsigned, self.wall)
             # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
             self._proxies.append(await ProxyEndpoint(out.url, ProxyCore(fleet, signing=signing), self.clock,
                                                      peer_clock=lambda: self.clock() / self.time_scale).open())

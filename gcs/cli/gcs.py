@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
                         help="Zenoh configuration override (json5 value), repeatable")
     parser.add_argument("--mavlink-out", metavar="URL", help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551")
+    parser.add_argument("--mavlink-out-key", metavar="FILE",
+                        help="the operators' own signing key for MAVLink out (never the fleet key or a boat's): "
+                             "clients must sign with it; required when the GCS has --signing-key(-dir)")
     parser.add_argument("--tlog", metavar="FILE", help="write every received frame here")
     parser.add_argument("--states-out", metavar="FILE", help="append every published state as a JSON line")
     parser.add_argument("--signing-key", metavar="FILE",
@@ -158,6 +161,11 @@ def build_config(args: argparse.Namespace):
     for name in ("mavlink_out", "tlog", "states_out", "state_db"):
         if getattr(args, name):
             cfg = replace(cfg, **{name: getattr(args, name)})
+    if args.mavlink_out_key:
+        if not Path(args.mavlink_out_key).is_file():
+            raise ConfigError(f"--mavlink-out-key {args.mavlink_out_key}: no such file")
+        cfg = replace(cfg, mavlink_out=tuple(o if o.signing_key else replace(o, signing_key=args.mavlink_out_key)
+                                             for o in cfg.mavlink_outs))
     if args.lost_after is not None:
         if not args.lost_after > 0:
             raise ConfigError(f"--lost-after {args.lost_after}: must be positive")

@@ -82,17 +82,32 @@ QUIET_RETRIES = frozenset({mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE,
 class ProxySigning:
     """MAVLink 2 signing on the endpoint: what clients must sign, and who may only read.
 
-    With a key, every frame the proxy sends is signed, and only a signed frame (with a fresh
-    timestamp, :class:`dialect.signing.SignatureVerifier`) may change anything: unsigned
+    With a key (the operators' own, ``[mavlink_out] signing_key``), every frame the proxy sends
+    is signed, and only a signed frame (with a fresh timestamp) may change anything: unsigned
     commands, mode changes, mission uploads and PARAM_SETs are dropped and counted
     (``ProxyStats.unsigned_refused``), as ArduPilot drops them. With ``read_only_unsigned`` an
     unsigned client still gets telemetry and its read-only requests answered (parameters,
     mission download, home, TIMESYNC); without it an unsigned client gets nothing.
+
+    Timestamps are judged as the MAVLink 2 signing spec says, once per endpoint (the link), not
+    per client address: one :class:`dialect.signing.SignatureVerifier` holds the last timestamp
+    of every ``(link id, system, component)`` stream, whichever address or connection a frame
+    came from, so a frame captured and sent again from another port is a REPLAY. A stream seen
+    for the first time may start at most ``replay_window_s`` behind the wall clock (the spec's
+    one minute), and no frame may lead it by more than ``max_lead_s``. So two clients must not
+    share a system id, component id and link id (the spec's rule: each has its own stream).
     """
 
     key: bytes
     read_only_unsigned: bool = False
     clock: Callable[[], float] = time.time  # Unix s: signing timestamps
+    replay_window_s: float = 60.0  # how far behind the clock a new stream may start (s)
+    max_lead_s: float = 10.0  # how far a signed timestamp may lead the clock (s)
+
+    def verifier(self) -> SignatureVerifier:
+        """The endpoint's one verifier (unsigned frames pass it, to be judged by what they ask)."""
+        return SignatureVerifier(self.key, accept_unsigned=True, clock=self.clock,
+                                 replay_window_s=self.replay_window_s, max_lead_s=self.max_lead_s)
 
 
 #: What an unsigned client may ask for when ``read_only_unsigned`` (nothing here changes a vessel).
@@ -110,6 +125,25 @@ def _read_only(ev: Frame) -> bool:
     if ev.msgid in (mav.MAVLINK_MSG_ID_COMMAND_LONG, mav.MAVLINK_MSG_ID_COMMAND_INT):
         return ev.message.command in READ_ONLY_COMMANDS
     return ev.msgid in READ_ONLY_MESSAGES
+
+
+@dataclass(frozen=True)
+class Heard:
+    """One datagram (or stream chunk) parsed and its signatures checked, not yet acted on.
+
+    The shell admits a stranger by what it holds (:meth:`ProxyCore.hear`); the core then acts
+    on these same events (:meth:`ProxyCore.act`), so no frame is verified twice.
+    """
+
+    key: Hashable
+    frames: tuple[Frame, ...]  # whole frames that passed the verifier (signed or not)
+
+    @property
+    def authenticated(self) -> bool | None:
+        """True: a frame passed the signature check; False: valid frames, none signed; None: no frame."""
+        if not self.frames:
+            return None
+        return any(f.authenticated for f in self.frames)
 
 
 @dataclass(frozen=True)
@@ -210,17 +244,17 @@ class ProxyCore:
         self.stats = ProxyStats()
         self._views: dict[int, VesselView] = {}  # by endpoint system id, as of the last call
         self._boot_s: float | None = None
+        #: The endpoint's timestamps, shared by every client (see :class:`ProxySigning`).
+        self.verifier = None if signing is None else signing.verifier()
+        self._strangers = FrameParser(datagram=True, verifier=self.verifier)  # keeps nothing between datagrams
 
     # ------------------------------------------------------------------ clients
     def add_client(self, key: Hashable, now_s: float, datagram: bool = True) -> Client:
         """A client the shell admitted (see :class:`gcs.proxy.shell.ProxyEndpoint`: who may be one)."""
         c = self.clients.get(key)
         if c is None:
-            s = self.signing
-            verifier = None if s is None else SignatureVerifier(s.key, accept_unsigned=True, clock=s.clock,
-                                                                  max_lead_s=10.0)
-            c = self.clients[key] = Client(key, FrameParser(datagram=datagram, verifier=verifier), now_s,
-                                           signing=s)
+            c = self.clients[key] = Client(key, FrameParser(datagram=datagram, verifier=self.verifier), now_s,
+                                           signing=self.signing)
             self.stats.clients_admitted += 1
         return c
 
@@ -233,19 +267,36 @@ class ProxyCore:
     # ------------------------------------------------------------------ receive
     def receive(self, key: Hashable, data: bytes, now_s: float) -> list[Datagram]:
         """Bytes from client ``key`` (one it added); returns the answers."""
+        if key not in self.clients:
+            self.stats.not_a_client += 1
+            return []
+        return self.act(self.hear(key, data), now_s)
+
+    def hear(self, key: Hashable, data: bytes) -> Heard:
+        """Parse and verify bytes from ``key``, a client or a stranger (a datagram), counting what is refused.
+
+        Acts on nothing: :meth:`act` does, once the sender is a client.
+        """
         client = self.clients.get(key)
+        frames = []
+        for ev in (client.parser if client is not None else self._strangers).feed(data):
+            if isinstance(ev, Frame) and ev.message is not None:
+                frames.append(ev)
+            elif isinstance(ev, BadFrame) and ev.kind in REJECTED_KINDS:
+                self.stats.bad_signatures += 1
+            else:
+                self.stats.bad_frames += 1
+        return Heard(key, tuple(frames))
+
+    def act(self, heard: Heard, now_s: float) -> list[Datagram]:
+        """Answer what :meth:`hear` found, from a client (a stranger's is counted, not acted on)."""
+        client = self.clients.get(heard.key)
         if client is None:
             self.stats.not_a_client += 1
             return []
         out: list[Datagram] = []
         self._refresh(now_s)
-        for ev in client.parser.feed(data):
-            if not isinstance(ev, Frame) or ev.message is None:
-                if isinstance(ev, BadFrame) and ev.kind in REJECTED_KINDS:
-                    self.stats.bad_signatures += 1
-                else:
-                    self.stats.bad_frames += 1
-                continue
+        for ev in heard.frames:
             client.heard_s = now_s
             self.stats.frames_in += 1
             if self.signing is not None:
@@ -549,4 +600,4 @@ class ProxyCore:
         return out
 
 
-__all__ = ["Client", "Datagram", "Fleet", "ProxyCore", "ProxyStats", "Session"]
+__all__ = ["Client", "Datagram", "Fleet", "Heard", "ProxyCore", "ProxyStats", "Session"]

@@ -3,9 +3,12 @@
 :class:`ProxyEndpoint` opens the link, decides who is a client, and moves bytes between the
 link and the sans-IO :class:`~gcs.proxy.core.ProxyCore`. Who is a client: on ``udpout`` the one
 fixed peer; on ``udpin`` a sender admitted by a :class:`gcs.mavlink_out.PeerTable` (a valid
-MAVLink frame first, at most ``MAX_PEERS``, forgotten after ``SILENCE_S`` of silence: a UDP
-source can be forged, so this bounds the reflection); on ``tcpin`` every connection the link
-holds, each with a stream parser. Times are the GCS clock's (seconds), but for a client's
+MAVLink frame first, at most ``MAX_PEERS`` and ``MAX_PER_HOST`` of one host, forgotten after
+``SILENCE_S`` of silence: a UDP source can be forged, so this bounds the reflection; when the
+endpoint signs, a frame that passed the signature check first, and unsigned readers only in
+their own smaller share); on ``tcpin`` every connection the link holds, each with a stream
+parser. A datagram from a stranger is parsed and verified once (:meth:`ProxyCore.hear`), the
+table judges its sender by that, and the core acts on the same frames if it was admitted. Times are the GCS clock's (seconds), but for a client's
 silence: ground stations beat at 1 Hz of wall time, so that is judged on ``peer_clock``.
 """
 
@@ -16,7 +19,7 @@ import time
 from collections.abc import Callable, Iterable
 
 from ..link.transports import Link, TcpLink, open_link
-from ..mavlink_out import PeerAdmitted, PeerEvicted, PeerTable
+from ..mavlink_out import PeerAdmitted, PeerEvicted, PeerRefused, PeerTable
 from .core import Datagram, ProxyCore
 
 log = logging.getLogger("oceano.gcs.proxy")
@@ -35,7 +38,9 @@ class ProxyEndpoint:
         self.clock = clock
         self.peer_clock = peer_clock  # clients beat in wall time, whatever the GCS's time scale
         self.link: Link | None = None
-        self.peers = PeerTable()
+        s = core.signing
+        self.peers = PeerTable(signed=s is not None, **({} if s is None or s.read_only_unsigned else {"max_unsigned": 0}))
+        self._refusals_logged = 0
         self._last_tick = -1e9
 
     @property
@@ -63,13 +68,20 @@ class ProxyEndpoint:
             if not isinstance(addr, tuple):
                 return
             key = addr[:2]
-            for ev in self.peers.receive(key, data, self.peer_clock()):
+            heard = self.core.hear(key, data)
+            for ev in self.peers.offer(key, heard.authenticated, self.peer_clock()):
                 if isinstance(ev, PeerAdmitted):
                     log.info("MAVLink proxy: client %s:%d", *ev.peer)
                     self.core.add_client(ev.peer, now)
                 elif isinstance(ev, PeerEvicted):
                     log.info("MAVLink proxy: %s:%d evicted (silent %.1f s) for a newcomer", *ev.peer, ev.silent_s)
                     self.core.drop(ev.peer)
+                elif isinstance(ev, PeerRefused) and heard.frames and self._refusals_logged < 10:
+                    self._refusals_logged += 1  # a few, not one line per scanner's datagram
+                    log.info("MAVLink proxy: %s:%d refused (%s)", *ev.peer, ev.reason)
+            if key in self.core.clients:
+                self._send(self.core.act(heard, now))
+            return
         else:  # tcpin / tcp: a byte stream per connection
             key = tuple(addr) if isinstance(addr, (tuple, list)) else addr
             if key not in self.core.clients:
@@ -101,8 +113,10 @@ class ProxyEndpoint:
             self._send(self.core.tick(now_s))
 
     def status(self) -> dict:
+        v = self.core.verifier
         return {"url": self.url, "clients": len(self.core.clients), **vars(self.core.stats),
-                "peers": {"peers": len(self.peers), **vars(self.peers.stats)}}
+                "peers": {"peers": len(self.peers), **vars(self.peers.stats)},
+                "signing": None if v is None else {"streams": len(v.streams), **v.counts}}
 
     def close(self) -> None:
         if self.link is not None:

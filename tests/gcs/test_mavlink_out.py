@@ -67,9 +67,44 @@ def test_many_ports_with_valid_frames_never_hold_more_than_max_peers() -> None:
     t = PeerTable(max_peers=16)
     hb = _gcs_heartbeat()
     for port in range(300):
-        t.receive(("x", port), hb, port * 0.01)
+        t.receive((f"x{port % 30}", port), hb, port * 0.01)  # 30 hosts, 10 ports each
     assert len(t) == 16
     assert t.stats.admitted + t.stats.refused == 300
+
+
+def test_one_host_holds_at_most_max_per_host_ports_so_others_get_in() -> None:
+    t = PeerTable(max_peers=16, max_per_host=4, active_s=1.5)
+    hb = _gcs_heartbeat()
+    for port in range(300):  # one host, every port chattering within 0.3 s
+        t.receive(("x", port), hb, port * 0.001)
+    assert len(t) == 4 and (t.stats.admitted, t.stats.refused_host) == (4, 296)
+    assert t.receive(("y", 1), hb, 0.4) == [PeerAdmitted(("y", 1))]  # another host: room for it
+    # A quiet port of the host makes room for the host's own newcomer, never another host's peer.
+    assert t.receive(("x", 999), hb, 2.0) == [PeerEvicted(("x", 0), 2.0), PeerAdmitted(("x", 999))]
+    assert ("y", 1) in t.peers
+
+
+def test_a_signing_table_admits_clients_by_an_authenticated_frame_and_caps_the_unsigned() -> None:
+    t = PeerTable(max_peers=16, signed=True, max_unsigned=8, max_per_host=4, active_s=1.5)
+    for host in range(20):  # 20 hosts' unsigned sockets, all active
+        for port in range(4):
+            t.offer((f"u{host}", port), False, 0.0)
+    assert len(t) == 8 and t.stats.refused_unsigned == 72 and not any(t.is_signed(p) for p in t.peers)
+    for k in range(16):  # sixteen operators, signed: every one gets in, the unsigned make room
+        assert t.offer(("op", k), True, 0.1)[-1] == PeerAdmitted(("op", k))
+    assert len(t) == 16 and all(t.is_signed(p) for p in t.peers) and t.stats.evicted == 8
+    assert t.offer(("u0", 9), False, 0.2) == [PeerRefused(("u0", 9), "16 active peers")]  # none pushed out
+    assert t.offer(("op", 99), True, 0.2) == [PeerRefused(("op", 99), "16 active signed peers")]
+    assert t.offer(("op", 99), True, 2.0)[-1] == PeerAdmitted(("op", 99))  # once one is quiet
+    assert t.offer(("z", 1), None, 2.0) == [PeerRefused(("z", 1), "no valid MAVLink frame")]
+
+
+def test_a_signing_table_without_readers_refuses_every_unsigned_peer() -> None:
+    t = PeerTable(signed=True, max_unsigned=0)
+    assert t.offer(("h", 1), False, 0.0) == [PeerRefused(("h", 1), "not signed")]
+    assert t.offer(("h", 1), True, 0.1) == [PeerAdmitted(("h", 1))]
+    assert t.offer(("h", 1), False, 3.0) == [] and t.expire(4.0) == []  # a known client's unsigned beat keeps it
+    assert (t.stats.refused, t.stats.refused_unsigned) == (1, 1)
 
 
 def test_max_peers_must_be_positive() -> None:
