@@ -615,8 +615,7 @@ class GcsService:
             link.close()
         self.links.clear()
         for proxy in self._proxies:
-            proxy.close()
-        self._proxies.clear()
+            proxy.close()  # kept (closed, ticks do nothing): the exit summary shows their counters
         if self._tlog is not None:
             self._tlog.close()
         if self._states_out is not None:
@@ -633,4 +632,5 @@ class GcsService:
         return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
                 "mesh": self.mesh.role.describe() if self.mesh is not None else None,
                 "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
-                "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()}}
+                "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()},
+                "mavlink_out": [p.status() for p in self._proxies]}
