@@ -32,7 +32,7 @@ from gcs.config import GcsConfig, LinkConfig, MavlinkOutConfig
 from gcs.errors import ConfigError
 from gcs.service import GcsService
 from tests.e2e.proxy_fleet import proxy_fleet
-from tests.procs import wait_until
+from tests.procs import oceano_process, wait_until
 
 
 class _Station:
@@ -247,3 +247,17 @@ def test_a_signing_gcs_with_a_mavlink_out_without_its_own_key_is_a_config_error(
     with pytest.raises(ConfigError, match="no signing_key"):
         GcsService(GcsConfig(fleet="p", links=cfg.links, signing_key=cfg.signing_key,
                              mavlink_out=MavlinkOutConfig("udpin:127.0.0.1:0")))
+
+
+def test_oceano_gcs_refuses_to_start_when_the_operators_key_is_the_fleet_key(tmp_path: Path) -> None:
+    create_key_file(tmp_path / "fleet.key")
+    args = ("gcs", "--no-zenoh", "--link", "udpin:127.0.0.1:0", "--signing-key", str(tmp_path / "fleet.key"),
+            "--mavlink-out", "udpin:127.0.0.1:0", "--duration", "30")
+    with oceano_process(*args, "--mavlink-out-key", str(tmp_path / "fleet.key")) as same:
+        _, err = same.communicate(timeout=60)
+    assert same.returncode == 2
+    assert "mavlink_out.signing_key = fleet.key is the fleet key (signing_key = fleet.key)" in err
+    assert str(tmp_path) not in err  # file names, not the host's directories
+    with oceano_process(*args) as missing:  # no operators' key at all: no fallback to the fleet key
+        _, err = missing.communicate(timeout=60)
+    assert missing.returncode == 2 and "no signing_key" in err
