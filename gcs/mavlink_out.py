@@ -147,26 +147,30 @@ class PeerTable:
         if self.signed and self.max_unsigned == 0:
             self.stats.refused_unsigned += 1
             return self._refuse(peer, "not signed")
-        events: list[PeerEvent] = []
-        host = [p for p in self._last if p[0] == peer[0] and p not in self._trusted]
-        if len(host) >= self.max_per_host:
-            if not self._make_room(host, now_s, events):
-                self.stats.refused_host += 1
-                return self._refuse(peer, f"{self.max_per_host} active peers of host {peer[0]}")
-        unsigned = [p for p in self._last if p not in self._trusted]
-        if self.signed and len(unsigned) >= self.max_unsigned:
-            if not self._make_room(unsigned, now_s, events):
-                self.stats.refused_unsigned += 1
-                return self._refuse(peer, f"{self.max_unsigned} active unsigned peers")
-        if len(self._last) >= self.max_peers and not self._make_room(list(self._last), now_s, events):
-            return self._refuse(peer, f"{self.max_peers} active peers")
+        events: list[PeerEvent] = []  # each step below that evicts one leaves room for the next
+        host = [p for p in self._unsigned() if p[0] == peer[0]]
+        if len(host) >= self.max_per_host and not self._make_room(host, now_s, events):
+            self.stats.refused_host += 1
+            return self._refuse(peer, f"{self.max_per_host} active peers of host {peer[0]}")
+        if self.signed and len(self._unsigned()) >= self.max_unsigned and not self._make_room(
+                self._unsigned(), now_s, events):
+            self.stats.refused_unsigned += 1
+            return self._refuse(peer, f"{self.max_unsigned} active unsigned peers")
+        if len(self._last) >= self.max_peers:
+            among = self._unsigned()  # a signed peer never makes room for an unsigned one
+            if not among or not self._make_room(among, now_s, events):
+                return self._refuse(peer, f"{self.max_peers} active peers")
         return self._add(peer, now_s, events)
+
+    def _unsigned(self) -> list[Peer]:
+        """The peers not admitted by an authenticated frame (every peer of a table without signing)."""
+        return [p for p in self._last if p not in self._trusted]
 
     def _admit_trusted(self, peer: Peer, now_s: float) -> list[PeerEvent]:
         """A signed newcomer: the stalest unsigned peer makes room, else the quietest signed one if silent."""
         events: list[PeerEvent] = []
         if len(self._last) >= self.max_peers:
-            unsigned = [p for p in self._last if p not in self._trusted]
+            unsigned = self._unsigned()
             if unsigned:
                 self._evict(min(unsigned, key=self._last.__getitem__), now_s, events)
             elif not self._make_room(list(self._last), now_s, events):

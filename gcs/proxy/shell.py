@@ -8,8 +8,9 @@ MAVLink frame first, at most ``MAX_PEERS`` and ``MAX_PER_HOST`` of one host, for
 endpoint signs, a frame that passed the signature check first, and unsigned readers only in
 their own smaller share); on ``tcpin`` every connection the link holds, each with a stream
 parser. A datagram from a stranger is parsed and verified once (:meth:`ProxyCore.hear`), the
-table judges its sender by that, and the core acts on the same frames if it was admitted. Times are the GCS clock's (seconds), but for a client's
-silence: ground stations beat at 1 Hz of wall time, so that is judged on ``peer_clock``.
+table judges its sender by that, and the core acts on the same frames if it was admitted.
+Times are the GCS clock's (seconds), but for a client's silence: ground stations beat at 1 Hz
+of wall time, so that is judged on ``peer_clock``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import time
 from collections.abc import Callable, Iterable
 
 from ..link.transports import Link, TcpLink, open_link
-from ..mavlink_out import PeerAdmitted, PeerEvicted, PeerRefused, PeerTable
+from ..mavlink_out import MAX_UNSIGNED, PeerAdmitted, PeerEvicted, PeerRefused, PeerTable
 from .core import Datagram, ProxyCore
 
 log = logging.getLogger("oceano.gcs.proxy")
@@ -39,7 +40,8 @@ class ProxyEndpoint:
         self.peer_clock = peer_clock  # clients beat in wall time, whatever the GCS's time scale
         self.link: Link | None = None
         s = core.signing
-        self.peers = PeerTable(signed=s is not None, **({} if s is None or s.read_only_unsigned else {"max_unsigned": 0}))
+        readers = MAX_UNSIGNED if s is None or s.read_only_unsigned else 0  # signing without readers: no share
+        self.peers = PeerTable(signed=s is not None, max_unsigned=readers)
         self._refusals_logged = 0
         self._last_tick = -1e9
 

@@ -41,7 +41,8 @@ def proxy_fleet(out: Path, boats: int = 2, speed: float = SPEED, signing: bool =
     gcs_port, boats_port, proxy_port = free_udp_port(), free_udp_port(), free_udp_port()
     gcs_keys, sim_keys, keys = [], [], {}
     if signing:
-        keys = {"fleet_key": create_key_file(out / "fleet.key"), "operators_key": create_key_file(out / "operators.key")}
+        keys = {"fleet_key": create_key_file(out / "fleet.key"),
+                "operators_key": create_key_file(out / "operators.key")}
         gcs_keys = ["--signing-key", str(out / "fleet.key"), "--mavlink-out-key", str(out / "operators.key")]
         sim_keys = ["--signing-key", str(out / "fleet.key"), "--sign-telemetry"]
     procs = Processes(out)

@@ -99,6 +99,17 @@ def test_a_signing_table_admits_clients_by_an_authenticated_frame_and_caps_the_u
     assert t.offer(("z", 1), None, 2.0) == [PeerRefused(("z", 1), "no valid MAVLink frame")]
 
 
+def test_an_unsigned_newcomer_never_pushes_out_a_signed_peer_even_a_quiet_one() -> None:
+    t = PeerTable(max_peers=4, signed=True, max_unsigned=2, active_s=1.5)
+    for k in range(4):
+        t.offer(("op", k), True, 0.0)  # four signed clients, then all quiet
+    assert t.offer(("u", 1), False, 3.0) == [PeerRefused(("u", 1), "4 active peers")]
+    assert len(t) == 4 and all(t.is_signed(p) for p in t.peers)
+    t.expire(5.0)  # all forgotten at last: room for readers, up to their share
+    assert [t.offer(("u", k), False, 5.1)[-1] for k in range(3)] == [
+        PeerAdmitted(("u", 0)), PeerAdmitted(("u", 1)), PeerRefused(("u", 2), "2 active unsigned peers")]
+
+
 def test_a_signing_table_without_readers_refuses_every_unsigned_peer() -> None:
     t = PeerTable(signed=True, max_unsigned=0)
     assert t.offer(("h", 1), False, 0.0) == [PeerRefused(("h", 1), "not signed")]
