@@ -164,6 +164,8 @@ def build_config(args: argparse.Namespace):
     if args.mavlink_out_key:
         if not Path(args.mavlink_out_key).is_file():
             raise ConfigError(f"--mavlink-out-key {args.mavlink_out_key}: no such file")
+        if not cfg.mavlink_outs:
+            raise ConfigError("--mavlink-out-key: no MAVLink out to sign (--mavlink-out URL or [mavlink_out] url)")
         cfg = replace(cfg, mavlink_out=tuple(o if o.signing_key else replace(o, signing_key=args.mavlink_out_key)
                                              for o in cfg.mavlink_outs))
     if args.lost_after is not None:

@@ -15,9 +15,11 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import socket
-import time
+import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -28,7 +30,7 @@ from dialect.budget import realistic_samples
 from dialect.modes import RoverMode
 from dialect.signing import SignatureVerifier, create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
-from gcs.config import GcsConfig, LinkConfig, MavlinkOutConfig
+from gcs.config import GcsConfig, LinkConfig, MavlinkOutConfig, load_config
 from gcs.errors import ConfigError
 from gcs.service import GcsService
 from tests.e2e.proxy_fleet import proxy_fleet
@@ -145,39 +147,40 @@ def _config(tmp_path: Path, read_only_unsigned: bool = False, **out) -> GcsConfi
                                                   **signing))
 
 
-async def _served(cfg: GcsConfig, keys: dict[str, bytes], body) -> dict:
-    """Run the service with boat 7 reporting (signed with its own key), then ``body(service, proxy address)``."""
-    stop = asyncio.Event()
+@contextlib.contextmanager
+def _served(cfg: GcsConfig, keys: dict[str, bytes]) -> Iterator[tuple[GcsService, tuple[str, int], Callable]]:
+    """The service on an event loop of its own thread, boat 7 reporting (signed with its own key).
+
+    Yields the service, its proxy's address and ``on_loop(fn)``, which runs ``fn()`` on the
+    service's loop and returns its value (the service's counters are read there, not raced).
+    """
+    loop = asyncio.new_event_loop()
     service = GcsService(cfg)
-    task = asyncio.create_task(service.run(stop))
+    stop = asyncio.Event()
+    thread = threading.Thread(target=loop.run_until_complete, args=(service.run(stop),), daemon=True)
+    thread.start()
+
+    async def call(fn):
+        return fn()
+
     try:
-        await service.ready.wait()
+        wait_until(lambda: service.ready.is_set() or not thread.is_alive(), "the service ready", timeout_s=60)
+        assert thread.is_alive(), "the service ended before it was ready"
         boat = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         boat.sendto(Encoder(7, 1, signing_key=keys["boat"]).encode(dm.SampleBatch(tuple(realistic_samples(5)))),
                     service.local_address())
         boat.close()
-        return await body(service, service.proxy_address())
+        yield service, service.proxy_address(), lambda fn: asyncio.run_coroutine_threadsafe(call(fn), loop).result(30)
     finally:
-        stop.set()
-        await task
-
-
-async def _poll(pred, what: str, timeout_s: float = 20.0):
-    """``pred()``'s first true value, polled every 0.05 s on the loop (the service runs meanwhile)."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        value = pred()
-        if value:
-            return value
-        await asyncio.sleep(0.05)  # yields to the service between polls; not a wait for a result
-    raise AssertionError(f"timed out waiting for {what}")
+        loop.call_soon_threadsafe(stop.set)
+        thread.join(60)
+        loop.close()
 
 
 @pytest.mark.parametrize("read_only_unsigned", [False, True])
 def test_sixteen_unsigned_sockets_do_not_lock_a_signed_operator_out(tmp_path: Path, read_only_unsigned: bool) -> None:
     keys = _keys(tmp_path)
-
-    async def body(service, to):
+    with _served(_config(tmp_path, read_only_unsigned), keys) as (service, to, on_loop):
         chatter = [_Station(to, None) for _ in range(20)]
         op = _Station(to, keys["operators"], check_key=keys["operators"])
 
@@ -189,20 +192,16 @@ def test_sixteen_unsigned_sockets_do_not_lock_a_signed_operator_out(tmp_path: Pa
             op.read()
             return op.of(7, mav.MAVLINK_MSG_ID_HEARTBEAT) and op.of(7, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
 
-        await _poll(chatter_then_operator, "the operator's vessel-7 HEARTBEAT and position")
-        status = service.service_status()["mavlink_out"][0]
+        wait_until(chatter_then_operator, "the operator's vessel-7 HEARTBEAT and position", timeout_s=30)
+        peers = on_loop(lambda: service.service_status()["mavlink_out"][0]["peers"])
         readers = sum(1 for s in chatter if s.frames)
         for s in chatter + [op]:
             s.close()
-        return {"status": status, "readers": readers, "op": op}
-
-    out = asyncio.run(_served(_config(tmp_path, read_only_unsigned), keys, body))
-    peers = out["status"]["peers"]
-    assert all(f.authenticated for f in out["op"].frames)
+    assert all(f.authenticated for f in op.frames)
     if read_only_unsigned:  # one host's readers: four ports of it, never more
-        assert out["readers"] <= 4 and peers["peers"] <= 5 and peers["refused_host"] >= 16
+        assert readers <= 4 and peers["peers"] <= 5 and peers["refused_host"] >= 16
     else:  # unsigned sockets are no clients of a signing endpoint at all
-        assert out["readers"] == 0 and peers["peers"] == 1 and peers["refused_unsigned"] >= 20
+        assert readers == 0 and peers["peers"] == 1 and peers["refused_unsigned"] >= 20
 
 
 def test_a_param_set_signed_with_the_fleet_or_a_boats_key_is_refused(tmp_path: Path) -> None:
@@ -212,24 +211,23 @@ def test_a_param_set_signed_with_the_fleet_or_a_boats_key_is_refused(tmp_path: P
         return Encoder(255, 190, signing_key=key).encode(
             mav.MAVLink_param_set_message(7, 1, b"OCN_RATE_HZ", rate_hz, mav.MAV_PARAM_TYPE_REAL32))
 
-    async def body(service, to):
+    def rate_values(op: _Station) -> list[float]:
+        op.read()
+        return [f.message.param_value for f in op.of(7, mav.MAVLINK_MSG_ID_PARAM_VALUE)
+                if f.message.param_id == "OCN_RATE_HZ"]
+
+    with _served(_config(tmp_path), keys) as (service, to, on_loop):
         op = _Station(to, keys["operators"], check_key=keys["operators"])
-        await _poll(lambda: (op.send(op.heartbeat()), op.read(), op.of(7, mav.MAVLINK_MSG_ID_HEARTBEAT))[-1],
-                    "the operator's vessel-7 HEARTBEAT")
-        op.send(param_set(keys["fleet"], 2.0), param_set(keys["boat"], 3.0))
+        wait_until(lambda: (op.send(op.heartbeat()), op.read(), op.of(7, mav.MAVLINK_MSG_ID_HEARTBEAT))[-1],
+                   "the operator's vessel-7 HEARTBEAT", timeout_s=30)
+        op.send(param_set(keys["fleet"], 2.0), param_set(keys["boat"], 3.0))  # from the admitted client's port
         # A PARAM_SET signed with the operators' key after them: its PARAM_VALUE says both went by.
         op.send(param_set(keys["operators"], 4.0))
-        await _poll(lambda: (op.read(), [f for f in op.of(7, mav.MAVLINK_MSG_ID_PARAM_VALUE)
-                                         if f.message.param_id == "OCN_RATE_HZ"])[-1], "the operators' PARAM_VALUE")
-        values = [f.message.param_value for f in op.of(7, mav.MAVLINK_MSG_ID_PARAM_VALUE)
-                  if f.message.param_id == "OCN_RATE_HZ"]
-        status = service.service_status()["mavlink_out"][0]
+        values = wait_until(lambda: rate_values(op), "the operators' PARAM_VALUE", timeout_s=30)
+        status = on_loop(lambda: service.service_status()["mavlink_out"][0])
         op.close()
-        return {"values": values, "status": status}
-
-    out = asyncio.run(_served(_config(tmp_path), keys, body))
-    assert out["values"] == [4.0]  # only the operators' PARAM_SET was answered, and it took
-    assert out["status"]["bad_signatures"] == 2 and out["status"]["signing"]["bad_signature"] == 2
+    assert values == [4.0]  # only the operators' PARAM_SET was answered, and it took
+    assert status["bad_signatures"] == 2 and status["signing"]["bad_signature"] == 2
 
 
 @pytest.mark.parametrize("which", ["fleet", "boat"])
@@ -239,6 +237,15 @@ def test_an_operators_key_that_is_the_fleet_or_a_boats_key_is_a_config_error(tmp
     with pytest.raises(ConfigError, match="is the fleet key" if which == "fleet" else "is boat 7's key") as err:
         GcsService(_config(tmp_path, signing_key=str(same)))
     assert same.name in str(err.value) and str(tmp_path) not in str(err.value)  # both named, no directories
+
+
+def test_the_operators_key_file_is_found_beside_the_config_file(tmp_path: Path) -> None:
+    _keys(tmp_path)
+    (tmp_path / "gcs.toml").write_text('[mavlink_out]\nurl = "udpin:127.0.0.1:0"\nsigning_key = "operators.key"\n')
+    assert load_config(tmp_path / "gcs.toml").mavlink_outs[0].signing_key == str(tmp_path / "operators.key")
+    (tmp_path / "gcs.toml").write_text('[mavlink_out]\nurl = "udpin:127.0.0.1:0"\nsigning_key = "nobody.key"\n')
+    with pytest.raises(ConfigError, match="mavlink_out.signing_key = 'nobody.key': no such file"):
+        load_config(tmp_path / "gcs.toml")
 
 
 def test_a_signing_gcs_with_a_mavlink_out_without_its_own_key_is_a_config_error(tmp_path: Path) -> None:
