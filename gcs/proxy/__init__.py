@@ -2,7 +2,8 @@
 
 :class:`ProxyCore` (:mod:`gcs.proxy.core`) is the sans-IO core, :class:`CoreFleet`
 (:mod:`gcs.proxy.fleet`) its window on the GCS core, :class:`ProxyEndpoint`
-(:mod:`gcs.proxy.shell`) the thin asyncio shell on a UDP (in or out) or TCP endpoint.
+(:mod:`gcs.proxy.shell`) the thin asyncio shell on a UDP (in or out) or TCP endpoint, and
+:func:`~gcs.proxy.keys.proxy_signings` the operators' own key of each endpoint.
 """
 
 from .core import Datagram, Fleet, ProxyCore, ProxySigning, ProxyStats

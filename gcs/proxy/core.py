@@ -137,6 +137,7 @@ class Heard:
 
     key: Hashable
     frames: tuple[Frame, ...]  # whole frames that passed the verifier (signed or not)
+    rejected: int = 0  # whole frames the verifier refused (foreign key, replayed, from the future)
 
     @property
     def authenticated(self) -> bool | None:
@@ -278,15 +279,16 @@ class ProxyCore:
         Acts on nothing: :meth:`act` does, once the sender is a client.
         """
         client = self.clients.get(key)
-        frames = []
+        frames, rejected = [], 0
         for ev in (client.parser if client is not None else self._strangers).feed(data):
             if isinstance(ev, Frame) and ev.message is not None:
                 frames.append(ev)
             elif isinstance(ev, BadFrame) and ev.kind in REJECTED_KINDS:
-                self.stats.bad_signatures += 1
+                rejected += 1
             else:
                 self.stats.bad_frames += 1
-        return Heard(key, tuple(frames))
+        self.stats.bad_signatures += rejected
+        return Heard(key, tuple(frames), rejected)
 
     def act(self, heard: Heard, now_s: float) -> list[Datagram]:
         """Answer what :meth:`hear` found, from a client (a stranger's is counted, not acted on)."""

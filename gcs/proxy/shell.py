@@ -78,9 +78,10 @@ class ProxyEndpoint:
                 elif isinstance(ev, PeerEvicted):
                     log.info("MAVLink proxy: %s:%d evicted (silent %.1f s) for a newcomer", *ev.peer, ev.silent_s)
                     self.core.drop(ev.peer)
-                elif isinstance(ev, PeerRefused) and heard.frames and self._refusals_logged < 10:
+                elif isinstance(ev, PeerRefused) and (heard.frames or heard.rejected) and self._refusals_logged < 10:
                     self._refusals_logged += 1  # a few, not one line per scanner's datagram
-                    log.info("MAVLink proxy: %s:%d refused (%s)", *ev.peer, ev.reason)
+                    why = f"{heard.rejected} frames failed the signature check" if heard.rejected else ev.reason
+                    log.info("MAVLink proxy: %s:%d refused (%s)", *ev.peer, why)
             if key in self.core.clients:
                 self._send(self.core.act(heard, now))
             return

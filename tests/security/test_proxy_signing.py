@@ -126,8 +126,8 @@ def test_a_signed_hold_replayed_from_another_port_is_refused_and_the_replayer_he
         assert op.frames and all(f.authenticated for f in op.frames)  # everything the operator got: signed
         fleet.procs.stop("gcs")
         summary = json.loads((tmp_path / "gcs-summary.json").read_text())["mavlink_out"][0]
-        assert summary["signing"]["replay"] >= 6  # both frames, three times
-        assert summary["commands"] == 2 and summary["peers"]["admitted"] == 1
+        assert summary["signing"]["replay"] == 6 and summary["bad_signatures"] == 6  # both frames, three times
+        assert summary["commands"] == 2 and summary["peers"]["admitted"] == 1 and summary["peers"]["refused"] == 6
         op.close()
         replayer.close()
 
