@@ -30,6 +30,13 @@ Example ``gcs.toml``::
     gcs_users = ["oceano-gcs"]             # accounts with the GCS's role (put vessel/**, queryables)
     user = "oceano-gcs"                    # this GCS's own login, when it joins a mesh
     password_file = "gcs.password"
+    # listen = ["tls/0.0.0.0:7447"]        # the ship's network encrypted (README: "TLS"):
+    # ca = "ca.pem"                        # the CA of every certificate on the bus
+    # cert = "router.pem"                  # this GCS's certificate and its key (mode 0600)
+    # key = "router.key"
+    # mtls = true                          # consoles must show a certificate of the CA too
+    # logins_per_s = 1.0                   # new sessions a second per source address (0: no limit)
+    # login_burst = 5                      # ... after this many at once
 
     [mavlink_out]
     url = "udpout:127.0.0.1:14551"         # the vehicle proxy: where QGroundControl / MAVProxy listen
@@ -178,6 +185,12 @@ class ZenohConfig(_Table):
     user: str | None = None
     password_file: str | None = None
     gcs_users: tuple[str, ...] = ("oceano-gcs",)
+    #: TLS files (PEM) for ``tls/`` endpoints: the CA, this GCS's certificate and key; ``mtls``:
+    #: every session must show a certificate of ``ca`` too (see :class:`gcs.bus.BusConfig`).
+    ca: str | None = None
+    cert: str | None = None
+    key: str | None = None
+    mtls: bool = False
 
 
 class MeshConfig(_Table):
@@ -429,7 +442,8 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             raise ConfigError(f"{w}: {name} = {value!r}: no such {kind} ({path})")
         changes[name] = str(path)
     z = cfg.zenoh
-    zfiles = {k: str(_resolve(base, getattr(z, k))) for k in ("users_file", "password_file") if getattr(z, k)}
+    zfiles = {k: str(_resolve(base, getattr(z, k))) for k in ("users_file", "password_file", "ca", "cert", "key")
+              if getattr(z, k)}
     if zfiles:
         changes["zenoh"] = replace(z, **zfiles)
     missions = []

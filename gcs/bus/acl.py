@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -24,9 +25,28 @@ ACL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryab
 GCS_USER = "oceano-gcs"
 
 
+def check_private(path: str, what: str) -> None:
+    """Refuse a secret file (passwords, a private key) that group or others may read or write.
+
+    As :func:`dialect.signing.load_key` does for MAVLink keys: the message names ``what`` (the
+    setting), the file and its mode, and the fix. On systems without POSIX modes nothing is checked.
+    """
+    try:
+        mode = Path(path).stat().st_mode
+    except OSError as exc:
+        raise BusConfigError(f"{what} {path!r}: {exc.strerror or exc}") from exc
+    if os.name == "posix" and mode & (stat.S_IRWXG | stat.S_IRWXO):
+        raise BusConfigError(f"{what} {path!r}: mode {stat.S_IMODE(mode):04o}, others may read it; "
+                             f"a file of secrets must be 0600 (chmod 600 {Path(path).name})")
+
+
 def read_users_file(path: str) -> dict[str, str]:
-    """``user:password`` lines (zenoh's dictionary format); errors name the file and line."""
+    """``user:password`` lines (zenoh's dictionary format); errors name the file and line.
+
+    A file that group or others may read is refused (:func:`check_private`).
+    """
     users: dict[str, str] = {}
+    check_private(path, "users_file")
     try:
         lines = Path(path).read_text().splitlines()
     except OSError as exc:
@@ -42,9 +62,13 @@ def read_users_file(path: str) -> dict[str, str]:
 
 
 def read_credentials(user: str, password_file: str | None) -> tuple[str, str]:
-    """``(user, password)`` with the password read from a file (never from the command line)."""
+    """``(user, password)`` with the password read from a file (never from the command line).
+
+    A password file that group or others may read is refused (:func:`check_private`).
+    """
     if password_file is None:
         raise BusConfigError(f"user {user!r}: needs a password file")
+    check_private(password_file, "password file")
     try:
         password = Path(password_file).read_text().strip()
     except OSError as exc:

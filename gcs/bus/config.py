@@ -18,7 +18,7 @@ from typing import Literal
 
 import zenoh
 
-from .acl import GCS_USER, access_control, auth_settings, read_users_file
+from .acl import GCS_USER, access_control, auth_settings, check_private, read_users_file
 from .errors import BusConfigError, BusKeyError
 from .keys import check_fleet
 
@@ -165,6 +165,10 @@ class BusConfig:
     users_file: str | None = None
     operators: tuple[str, ...] = ("operator",)
     gcs_users: tuple[str, ...] = (GCS_USER,)
+    tls_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    tls_mtls: bool = False
 
     def __post_init__(self) -> None:
         try:
@@ -211,6 +215,7 @@ class BusConfig:
             missing = [u for u in self.operators if u not in users]
             if missing:
                 raise BusConfigError(f"users_file={self.users_file!r}: operator(s) {missing} have no password there")
+        self._check_tls()
         pairs = []
         for item in self.overrides:
             if isinstance(item, str):
@@ -219,6 +224,50 @@ class BusConfig:
                 raise BusConfigError(f"overrides item {item!r}: must be (key, json5_value)")
             pairs.append((item[0], item[1]))
         object.__setattr__(self, "overrides", tuple(pairs))
+
+    def _tls_endpoints(self) -> tuple[bool, bool]:
+        """Whether this session listens on and connects to ``tls/`` endpoints."""
+        listens = self.mode != "client" and any(e.startswith("tls/") for e in self.listen)
+        return listens, any(e.startswith("tls/") for e in self.connect)
+
+    def _check_tls(self) -> None:
+        listens, connects = self._tls_endpoints()
+        given = [n for n in ("tls_ca", "tls_cert", "tls_key") if getattr(self, n) is not None]
+        if (given or self.tls_mtls) and not (listens or connects):
+            raise BusConfigError(f"{', '.join(given) or 'tls_mtls'}: no tls/ endpoint to use it on "
+                                 "(listen or connect tls/HOST:PORT)")
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise BusConfigError("tls_cert and tls_key: give both (the certificate and its private key) or neither")
+        if listens and self.tls_cert is None:
+            raise BusConfigError(f"listen={list(self.listen)}: a tls/ endpoint needs tls_cert and tls_key "
+                                 "(the router's certificate and private key)")
+        if (connects or self.tls_mtls) and self.tls_ca is None:
+            why = "tls_mtls" if self.tls_mtls and not connects else f"connect={list(self.connect)}"
+            raise BusConfigError(f"{why}: needs tls_ca (--tls-ca: the CA that signed the router's certificate)")
+        if self.tls_mtls and connects and self.tls_cert is None:
+            raise BusConfigError("tls_mtls: a client needs tls_cert and tls_key (its own certificate)")
+        for name in ("tls_ca", "tls_cert"):
+            path = getattr(self, name)
+            if path is not None and not Path(path).is_file():
+                raise BusConfigError(f"{name} {path!r}: no such file")
+        if self.tls_key is not None:
+            check_private(self.tls_key, "tls_key")
+
+    def tls_settings(self) -> list[tuple[str, str]]:
+        """Zenoh's ``transport/link/tls`` settings of the ``tls_*`` fields (``(key, json5)`` pairs)."""
+        listens, connects = self._tls_endpoints()
+        if not (listens or connects):
+            return []
+        tls: dict[str, object] = {"enable_mtls": self.tls_mtls, "verify_name_on_connect": True}
+        if self.tls_ca is not None:
+            tls["root_ca_certificate"] = str(Path(self.tls_ca).resolve())
+        if self.tls_cert is not None:
+            cert, key = str(Path(self.tls_cert).resolve()), str(Path(self.tls_key).resolve())
+            if listens:
+                tls.update(listen_certificate=cert, listen_private_key=key)
+            if connects:
+                tls.update(connect_certificate=cert, connect_private_key=key)
+        return [("transport/link/tls", json.dumps(tls))]
 
     @classmethod
     def client(
@@ -231,12 +280,17 @@ class BusConfig:
         overrides: tuple = (),
         config_file: str | None = None,
         credentials: tuple[str, str] | None = None,
+        tls_ca: str | None = None,
+        tls_cert: str | None = None,
+        tls_key: str | None = None,
+        tls_mtls: bool = False,
     ) -> BusConfig:
         """A console's configuration: client mode, no listening, quick reconnection."""
         return cls(fleet=fleet, mode="client", listen=(), connect=tuple(connect),
                    connect_timeout_s=connect_timeout_s,
                    reconnect_period_s=reconnect_period_s, overrides=tuple(overrides),
-                   config_file=config_file, credentials=credentials)
+                   config_file=config_file, credentials=credentials, tls_ca=tls_ca, tls_cert=tls_cert,
+                   tls_key=tls_key, tls_mtls=tls_mtls)
 
     def access_control(self) -> dict:
         """The zenoh ``access_control`` section that gives every account of ``users_file``
@@ -284,6 +338,7 @@ class BusConfig:
             })))
         acl = None if self.users_file is None else self.access_control()
         settings += auth_settings(self.credentials, self.users_file, self.gcs_users[0], acl)
+        settings += self.tls_settings()
         for key, value in settings + list(self.overrides):
             try:
                 conf.insert_json5(key, value)

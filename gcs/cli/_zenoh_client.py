@@ -1,7 +1,7 @@
-"""Command-line options of a Zenoh client of the GCS (``oceano console``, ``oceano command``).
+"""Command-line options of a Zenoh client of the GCS (``oceano console``, ``oceano web``, ``oceano command``).
 
-One definition of how a client names the GCS's router, the fleet, its login and its zenoh
-configuration, and of the :class:`gcs.bus.BusConfig` those options make.
+One definition of how a client names the GCS's router, the fleet, its login, its TLS files and its
+zenoh configuration, and of the :class:`gcs.bus.BusConfig` those options make.
 """
 
 from __future__ import annotations
@@ -19,6 +19,13 @@ def add_client_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--user", default=None, metavar="NAME",
                         help="Zenoh account, when the GCS requires a login (consoles: a read-only account)")
     parser.add_argument("--password-file", default=None, metavar="FILE", help="file holding the account's password")
+    parser.add_argument("--tls-ca", default=None, metavar="PEM",
+                        help="the CA that signed the GCS's certificate: connect to tls/HOST:PORT endpoints")
+    parser.add_argument("--tls-cert", default=None, metavar="PEM",
+                        help="this console's certificate, for a GCS that asks for one (--tls-mtls)")
+    parser.add_argument("--tls-key", default=None, metavar="PEM", help="the private key of --tls-cert (mode 0600)")
+    parser.add_argument("--tls-mtls", action="store_true",
+                        help="mutual TLS: show --tls-cert to the GCS (which refuses a console without one)")
     parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
                         help="zenoh config override, VALUE in JSON5 (repeatable), e.g. "
                              "'transport/unicast/lowlatency:true'")
@@ -33,4 +40,5 @@ def client_config(args: argparse.Namespace, connect_timeout_s: float):
     credentials = read_credentials(args.user, args.password_file) if args.user else None
     return BusConfig.client(tuple(args.connect or (DEFAULT_ENDPOINT,)), fleet=args.fleet, credentials=credentials,
                             connect_timeout_s=connect_timeout_s, overrides=tuple(args.cfg),
-                            config_file=args.config)
+                            config_file=args.config, tls_ca=args.tls_ca, tls_cert=args.tls_cert,
+                            tls_key=args.tls_key, tls_mtls=args.tls_mtls)

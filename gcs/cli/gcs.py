@@ -54,6 +54,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zenoh-password-file", metavar="FILE", help="the password of --zenoh-user")
     parser.add_argument("--zenoh-operator", action="append", metavar="NAME",
                         help="an account of --zenoh-users that may send commands (default: operator)")
+    parser.add_argument("--zenoh-tls-ca", metavar="PEM",
+                        help="the CA of the bus's certificates (for tls/ endpoints: --zenoh-listen tls/HOST:PORT)")
+    parser.add_argument("--zenoh-tls-cert", metavar="PEM", help="this GCS's TLS certificate, signed by the CA")
+    parser.add_argument("--zenoh-tls-key", metavar="PEM", help="the private key of --zenoh-tls-cert (mode 0600)")
+    parser.add_argument("--zenoh-mtls", action="store_true",
+                        help="mutual TLS: refuse a session without a certificate of --zenoh-tls-ca")
     parser.add_argument("--state-db", metavar="FILE",
                         help="SQLite file of missions and uplink progress: a restart resumes from it")
     parser.add_argument("--fresh-state", action="store_true",
@@ -128,6 +134,10 @@ def build_config(args: argparse.Namespace):
         z = replace(z, operators=tuple(args.zenoh_operator))
     if args.zenoh_user:
         z = replace(z, user=args.zenoh_user, password_file=args.zenoh_password_file)
+    for flag, name in (("zenoh_tls_ca", "ca"), ("zenoh_tls_cert", "cert"), ("zenoh_tls_key", "key"),
+                       ("zenoh_mtls", "mtls")):
+        if getattr(args, flag):
+            z = replace(z, **{name: getattr(args, flag)})
     cfg = replace(cfg, zenoh=z)
     if args.signing_key:
         from dialect.signing import SigningKeyError, load_key
@@ -257,7 +267,8 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
             credentials = read_credentials(z.user, z.password_file) if z.user else None
             bus_cm = FleetBus(BusConfig(fleet=cfg.fleet, mode=z.mode, listen=z.listen, users_file=z.users_file,
                                         operators=z.operators, connect=z.connect, overrides=z.overrides,
-                                        credentials=credentials, gcs_users=z.gcs_users))
+                                        credentials=credentials, gcs_users=z.gcs_users, tls_ca=z.ca,
+                                        tls_cert=z.cert, tls_key=z.key, tls_mtls=z.mtls))
         except GcsError as exc:
             print(f"oceano gcs: {exc}", file=sys.stderr)
             return 2

@@ -67,6 +67,7 @@ def test_command_cli_with_the_console_account_is_refused(secured) -> None:
     _, port, handled, tmp = secured
     pw = tmp / "console.pw"
     pw.write_text("read-only\n")
+    pw.chmod(0o600)
     out = subprocess.run([sys.executable, "-m", "gcs.cli", "command", "hold", "--sysid", "1", "--fleet", "sec",
                           "--connect", f"tcp/127.0.0.1:{port}", "--user", "console", "--password-file", str(pw),
                           "--timeout", "1.5"], capture_output=True, text=True, timeout=60)
@@ -81,8 +82,36 @@ def test_command_cli_with_the_console_account_is_refused(secured) -> None:
 def test_users_file_errors_name_the_line(tmp_path: Path) -> None:
     bad = tmp_path / "users.txt"
     bad.write_text("operator:pw\nnocolon\n")
+    bad.chmod(0o600)
     with pytest.raises(BusConfigError, match=r"users.txt:2"):
         BusConfig(users_file=str(bad))
     bad.write_text("console:pw\n")
     with pytest.raises(BusConfigError, match="operator"):
         BusConfig(users_file=str(bad))
+
+
+@pytest.mark.parametrize("mode", [0o640, 0o604, 0o660])
+def test_a_users_file_others_may_read_is_refused_by_name(tmp_path: Path, mode: int) -> None:
+    users = tmp_path / "users.txt"
+    users.write_text("operator:op-secret\n")
+    users.chmod(mode)
+    with pytest.raises(BusConfigError, match=rf"users_file .*users.txt.*mode {mode:04o}.*chmod 600 users.txt"):
+        BusConfig(users_file=str(users))
+    users.chmod(0o600)
+    assert BusConfig(users_file=str(users)).users_file == str(users)
+
+
+def test_a_password_file_others_may_read_is_refused_by_name(tmp_path: Path) -> None:
+    from gcs.bus import read_credentials
+
+    pw = tmp_path / "operator.pw"
+    pw.write_text("op-secret\n")
+    pw.chmod(0o644)
+    with pytest.raises(BusConfigError, match=r"password file .*operator.pw.*mode 0644"):
+        read_credentials("operator", str(pw))
+    out = subprocess.run([sys.executable, "-m", "gcs.cli", "command", "status", "--fleet", "sec",
+                          "--connect", "tcp/127.0.0.1:9", "--user", "operator", "--password-file", str(pw)],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "mode 0644" in out.stderr and "op-secret" not in out.stderr
+    pw.chmod(0o600)
+    assert read_credentials("operator", str(pw)) == ("operator", "op-secret")

@@ -60,6 +60,7 @@ def _handler(handled: list):
 def bus(request, tmp_path: Path) -> Iterator[Bus]:
     users = tmp_path / "users.txt"
     users.write_text("operator:op-secret\nconsole:read-only\ngcs:gcs-secret\n")
+    users.chmod(0o600)
     endpoint = free_endpoint()
     handled: list = []
     router_cfg = BusConfig(fleet=FLEET, listen=(endpoint,), users_file=str(users), gcs_users=("gcs",))
@@ -228,6 +229,7 @@ def test_operator_commands_get_the_gcs_reply(bus: Bus) -> None:
 def test_roles_follow_the_configured_accounts(tmp_path: Path) -> None:
     users = tmp_path / "users.txt"
     users.write_text("boss:b\nviewer:v\nmesh-gcs:m\n")
+    users.chmod(0o600)
     acl = BusConfig(fleet=FLEET, users_file=str(users), operators=("boss",),
                     gcs_users=("mesh-gcs",)).access_control()
     names = {s["id"]: s["usernames"] for s in acl["subjects"]}

@@ -61,6 +61,8 @@ def fleet(tmp_path_factory):
     (tmp / "users.txt").write_text("operator:op-secret\nviewer:view-secret\n")
     (tmp / "op.pw").write_text("op-secret\n")
     (tmp / "viewer.pw").write_text("view-secret\n")
+    for secret in ("users.txt", "op.pw", "viewer.pw"):  # files of passwords must be 0600
+        (tmp / secret).chmod(0o600)
     # Legs of 3 km at 2 m/s: no boat finishes (and stops in HOLD) while the tests run, however slow.
     mission = tmp / "long.toml"
     mission.write_text(leg_mission((0.0, 0.0), (1500.0, 0.0), (1500.0, 40.0), (0.0, 40.0), name="web test"))
