@@ -35,8 +35,8 @@ Example ``gcs.toml``::
     # cert = "router.pem"                  # this GCS's certificate and its key (mode 0600)
     # key = "router.key"
     # mtls = true                          # consoles must show a certificate of the CA too
-    # logins_per_s = 1.0                   # new sessions a second per source address (0: no limit)
-    # login_burst = 5                      # ... after this many at once
+    # logins_per_s = 1.0                   # with users_file: logins a second per source address
+    # login_burst = 5                      # after this many at once (0/s: no limit; loopback: none)
 
     [mavlink_out]
     url = "udpout:127.0.0.1:14551"         # the vehicle proxy: where QGroundControl / MAVProxy listen
@@ -103,6 +103,7 @@ from msgspec import Meta
 
 from planner import GeoOrigin
 
+from .bus.gate import LOOPBACK
 from .core import CoreConfig
 from .errors import ConfigError
 from .link.urls import LinkUrlError, parse_url
@@ -191,6 +192,11 @@ class ZenohConfig(_Table):
     cert: str | None = None
     key: str | None = None
     mtls: bool = False
+    #: With ``users_file``: new sessions (logins) a second per source address, after a burst;
+    #: 0: no limit. Loopback (``login_exempt``) is never throttled (see :mod:`gcs.bus.gate`).
+    logins_per_s: float = 1.0
+    login_burst: int = 5
+    login_exempt: tuple[str, ...] = LOOPBACK
 
 
 class MeshConfig(_Table):

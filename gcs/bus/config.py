@@ -20,6 +20,7 @@ import zenoh
 
 from .acl import GCS_USER, access_control, auth_settings, check_private, read_users_file
 from .errors import BusConfigError, BusKeyError
+from .gate import LOOPBACK
 from .keys import check_fleet
 
 MODES = ("router", "peer", "client")
@@ -169,6 +170,9 @@ class BusConfig:
     tls_cert: str | None = None
     tls_key: str | None = None
     tls_mtls: bool = False
+    logins_per_s: float = 1.0
+    login_burst: int = 5
+    login_exempt: tuple[str, ...] = LOOPBACK
 
     def __post_init__(self) -> None:
         try:
@@ -216,6 +220,10 @@ class BusConfig:
             if missing:
                 raise BusConfigError(f"users_file={self.users_file!r}: operator(s) {missing} have no password there")
         self._check_tls()
+        if not (self.logins_per_s >= 0 and math.isfinite(self.logins_per_s)) or self.login_burst < 1:
+            raise BusConfigError(f"logins_per_s={self.logins_per_s!r}, login_burst={self.login_burst!r}: "
+                                 "need logins_per_s >= 0 (0: no limit) and login_burst >= 1")
+        object.__setattr__(self, "login_exempt", tuple(self.login_exempt))
         pairs = []
         for item in self.overrides:
             if isinstance(item, str):
@@ -307,8 +315,18 @@ class BusConfig:
         own = () if self.credentials is None else (self.credentials[0],)
         return tuple(dict.fromkeys(self.gcs_users + own))
 
-    def to_zenoh(self) -> zenoh.Config:
-        """Build the layered :class:`zenoh.Config` (file → fields → overrides)."""
+    def gated(self) -> tuple[str, ...]:
+        """The listen endpoints a login gate fronts (see ``logins_per_s``): a router's tcp/ and tls/
+        ones, when sessions log in."""
+        if self.mode == "client" or self.users_file is None or self.logins_per_s == 0:
+            return ()
+        return tuple(e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls"))
+
+    def to_zenoh(self, listen: tuple[str, ...] | None = None) -> zenoh.Config:
+        """Build the layered :class:`zenoh.Config` (file → fields → overrides).
+
+        ``listen`` replaces the ``listen`` endpoints (those behind a login gate, :class:`FleetBus`).
+        """
         if self.config_file is not None:
             try:
                 conf = zenoh.Config.from_file(Path(self.config_file))
@@ -318,7 +336,7 @@ class BusConfig:
             conf = zenoh.Config()
         settings: list[tuple[str, str]] = [("mode", json.dumps(self.mode))]
         if self.mode != "client":
-            settings.append(("listen/endpoints", json.dumps(list(self.listen))))
+            settings.append(("listen/endpoints", json.dumps(list(self.listen if listen is None else listen))))
         if self.connect:
             settings.append(("connect/endpoints", json.dumps(list(self.connect))))
         settings.append(("scouting/multicast/enabled", json.dumps(self.multicast_scouting)))

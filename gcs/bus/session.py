@@ -25,6 +25,7 @@ import zenoh
 
 from .config import BusConfig, zenoh_reason
 from .errors import BusClosedError, BusError, BusKeyError, BusOpenError, BusPayloadError, CommandRefused
+from .gate import LoginGate, LoginThrottle, free_loopback_port
 from .keys import ALIVE, KINDS, command_key, every_vessel, fleet_prefix, gcs_key, vessel_key
 from .payloads import (
     check_command_size,
@@ -57,6 +58,11 @@ class BusStats:
     #: Commands refused unparsed: over :data:`~gcs.bus.payloads.MAX_COMMAND_BYTES` or ``MAX_COMMAND_DEPTH``.
     commands_refused: int = 0
     alive_tokens: int = 0
+    #: Sessions (logins) the login gate let through and refused (:class:`gcs.bus.gate.GateStats`).
+    sessions_admitted: int = 0
+    sessions_refused_rate: int = 0
+    sessions_refused_busy: int = 0
+    sessions_failed: int = 0
 
 
 class _Slot:
@@ -97,6 +103,7 @@ class FleetBus:
         self._queryables: list[zenoh.Queryable] = []
         self._command_queryables: list[zenoh.Queryable] = []
         self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
+        self._gates: list[LoginGate] = []
 
     # -- lifecycle ----------------------------------------------------------------
 
@@ -128,10 +135,11 @@ class FleetBus:
             raise BusClosedError("FleetBus.open: this bus was closed; make a new FleetBus")
         if self._session is not None:
             return self
-        conf = self._config.to_zenoh()
+        listen = self._open_gates()
         try:
-            session = zenoh.open(conf)
+            session = zenoh.open(self._config.to_zenoh(listen))
         except Exception as exc:
+            self._close_gates()
             c = self._config
             reason = zenoh_reason(exc)
             if reason.startswith("Unable to connect"):
@@ -151,6 +159,39 @@ class FleetBus:
             self.close()
             raise
         return self
+
+    def _open_gates(self) -> tuple[str, ...]:
+        """Open a login gate on each gated endpoint (:meth:`BusConfig.gated`); zenoh's listen endpoints."""
+        c = self._config
+        gated = c.gated()
+        if not gated:
+            return c.listen
+        throttle = LoginThrottle(c.logins_per_s, c.login_burst, c.login_exempt)
+        listen = []
+        try:
+            for endpoint in c.listen:
+                if endpoint not in gated:
+                    listen.append(endpoint)
+                    continue
+                protocol, _, rest = endpoint.partition("/")
+                address, tail = rest, ""
+                for mark in "?#":
+                    if mark in address:
+                        address, more = address.split(mark, 1)
+                        tail = mark + more + tail
+                        break
+                host, _, port = address.rpartition(":")
+                inner = free_loopback_port()
+                self._gates.append(LoginGate((host.strip("[]"), int(port)), ("127.0.0.1", inner), throttle).open())
+                listen.append(f"{protocol}/127.0.0.1:{inner}{tail}")
+        except BaseException:
+            self._close_gates()
+            raise
+        return tuple(listen)
+
+    def _close_gates(self) -> None:
+        for gate in self._gates:  # kept, closed, for their counts in stats()
+            gate.close()
 
     def close(self) -> None:
         """Undeclare everything and close the session. Idempotent.
@@ -177,11 +218,13 @@ class FleetBus:
                 entity.undeclare()
             except Exception:  # already gone with a dying session: nothing left to free
                 pass
-        if session is not None:
-            try:
+        try:
+            if session is not None:
                 session.close()
-            except Exception as exc:
-                raise BusError(f"closing the zenoh session of fleet {self.fleet!r}: {exc}") from exc
+        except Exception as exc:
+            raise BusError(f"closing the zenoh session of fleet {self.fleet!r}: {exc}") from exc
+        finally:
+            self._close_gates()
 
     def __enter__(self) -> FleetBus:
         return self.open()
@@ -426,4 +469,7 @@ class FleetBus:
         with self._lock:
             counts = dict(self._counts)
             counts["alive_tokens"] = len(self._tokens)
+        for gate in self._gates:
+            for name, value in vars(gate.stats()).items():
+                counts[name] += value
         return BusStats(**counts)

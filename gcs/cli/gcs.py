@@ -268,7 +268,9 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
             bus_cm = FleetBus(BusConfig(fleet=cfg.fleet, mode=z.mode, listen=z.listen, users_file=z.users_file,
                                         operators=z.operators, connect=z.connect, overrides=z.overrides,
                                         credentials=credentials, gcs_users=z.gcs_users, tls_ca=z.ca,
-                                        tls_cert=z.cert, tls_key=z.key, tls_mtls=z.mtls))
+                                        tls_cert=z.cert, tls_key=z.key, tls_mtls=z.mtls,
+                                        logins_per_s=z.logins_per_s, login_burst=z.login_burst,
+                                        login_exempt=z.login_exempt))
         except GcsError as exc:
             print(f"oceano gcs: {exc}", file=sys.stderr)
             return 2

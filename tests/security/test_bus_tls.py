@@ -238,3 +238,15 @@ def test_oceano_gcs_and_command_over_tls_through_their_flags(pki: Path) -> None:
         assert refused.returncode == 2 and "Unable to connect" in refused.stderr
         unsure = command()
         assert unsure.returncode == 2 and "tls_ca" in unsure.stderr
+
+
+def test_the_gcs_toml_names_the_tls_files_beside_it(pki: Path) -> None:
+    from gcs.config import config_from_dict
+
+    cfg = config_from_dict({"link": [{"url": "udpin:127.0.0.1:14550"}],
+                            "zenoh": {"listen": ["tls/0.0.0.0:7447"], "ca": "ca.pem", "cert": "router.pem",
+                                      "key": "router.key", "mtls": True, "logins_per_s": 0.5}},
+                           "gcs.toml", base=pki)
+    z = cfg.zenoh
+    assert (z.ca, z.cert, z.key) == tuple(str(pki / n) for n in ("ca.pem", "router.pem", "router.key"))
+    assert z.mtls and z.logins_per_s == 0.5
