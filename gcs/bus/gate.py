@@ -130,6 +130,7 @@ class LoginGate:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._stopped: asyncio.Event | None = None
+        self._failed: str | None = None
 
     @property
     def port(self) -> int:
@@ -150,7 +151,10 @@ class LoginGate:
         self._thread = threading.Thread(target=self._run, args=(ready,), name=f"zenoh-gate-{self.port}",
                                         daemon=True)
         self._thread.start()
-        ready.wait(10.0)
+        if not ready.wait(10.0) or self._failed is not None:
+            why = self._failed or "did not start within 10 s"
+            self.close()
+            raise BusOpenError(f"login gate on {host}:{port}: {why}")
         return self
 
     def close(self) -> None:
@@ -178,7 +182,10 @@ class LoginGate:
         self._loop = loop
         try:
             loop.run_until_complete(self._serve(ready))
+        except Exception as exc:  # reported by open(), which waits on ``ready``
+            self._failed = f"{type(exc).__name__}: {exc}"
         finally:
+            ready.set()
             loop.close()
 
     async def _serve(self, ready: threading.Event) -> None:
@@ -201,13 +208,16 @@ class LoginGate:
             await asyncio.gather(*tasks, return_exceptions=True)
 
     async def _admit(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        loop = asyncio.get_running_loop()
-        source = writer.get_extra_info("peername")[0]
-        if self._open >= self._max:
+        if self._open >= self._max:  # before the throttle: a refusal for being busy spends no token
             self._count("sessions_refused_busy")
             writer.transport.abort()
             return
-        if not self._throttle.allow(source, loop.time()):
+        peer = writer.get_extra_info("peername")
+        try:
+            allowed = bool(peer) and self._throttle.allow(peer[0], asyncio.get_running_loop().time())
+        except ValueError:  # not an IP address: nothing a TCP listener should see
+            allowed = False
+        if not allowed:
             self._count("sessions_refused_rate")
             writer.transport.abort()  # a reset: the client's login fails at once
             return

@@ -97,3 +97,35 @@ def test_throttle_settings_are_checked() -> None:
         BusConfig(logins_per_s=-1.0)
     with pytest.raises(BusConfigError, match="exempt"):
         LoginThrottle(1.0, 5, exempt=("not-a-network",))
+
+
+def test_the_gate_relays_at_most_max_connections_at_once() -> None:
+    import socket
+
+    from gcs.bus.gate import LoginGate
+
+    target = socket.create_server(("127.0.0.1", 0))
+    gate = LoginGate(("127.0.0.1", 0), target.getsockname(), LoginThrottle(1.0, 10, exempt=()),
+                     max_connections=2).open()
+    held = []
+    try:
+        for _ in range(2):
+            held.append(socket.create_connection(("127.0.0.1", gate.port), timeout=5))
+            far, _ = target.accept()  # relayed: the gate connected to its target
+            held.append(far)
+        wait_until(lambda: gate.stats().sessions_admitted == 2, "two relayed connections", timeout_s=10)
+        third = socket.create_connection(("127.0.0.1", gate.port), timeout=5)
+        held.append(third)
+        try:
+            closed = third.recv(1) == b""
+        except ConnectionResetError:
+            closed = True
+        assert closed
+        s = wait_until(lambda: (st := gate.stats()).sessions_refused_busy == 1 and st, "the refusal", timeout_s=10)
+        assert s.sessions_admitted == 2 and s.sessions_refused_rate == 0
+        held[0].sendall(b"through")  # what is relayed arrives
+        assert held[1].recv(7) == b"through"
+    finally:
+        gate.close()
+        for sock in held + [target]:
+            sock.close()
