@@ -20,7 +20,7 @@ import zenoh
 
 from .acl import GCS_USER, access_control, auth_settings, check_private, read_users_file
 from .errors import BusConfigError, BusKeyError
-from .gate import LOOPBACK
+from .gate import LOOPBACK, in_networks
 from .keys import check_fleet
 
 MODES = ("router", "peer", "client")
@@ -224,6 +224,10 @@ class BusConfig:
             raise BusConfigError(f"logins_per_s={self.logins_per_s!r}, login_burst={self.login_burst!r}: "
                                  "need logins_per_s >= 0 (0: no limit) and login_burst >= 1")
         object.__setattr__(self, "login_exempt", tuple(self.login_exempt))
+        try:
+            in_networks("127.0.0.1", self.login_exempt)
+        except ValueError as exc:
+            raise BusConfigError(f"login_exempt={list(self.login_exempt)!r}: {exc}") from None
         pairs = []
         for item in self.overrides:
             if isinstance(item, str):
@@ -316,11 +320,20 @@ class BusConfig:
         return tuple(dict.fromkeys(self.gcs_users + own))
 
     def gated(self) -> tuple[str, ...]:
-        """The listen endpoints a login gate fronts (see ``logins_per_s``): a router's tcp/ and tls/
-        ones, when sessions log in."""
+        """The listen endpoints a login gate fronts (see ``logins_per_s``), when sessions log in: a
+        router's tcp/ and tls/ ones, but those on an address of ``login_exempt`` (loopback: every
+        source there would be exempt, and the relay only costs time)."""
         if self.mode == "client" or self.users_file is None or self.logins_per_s == 0:
             return ()
-        return tuple(e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls"))
+
+        def exempt(endpoint: str) -> bool:
+            host = endpoint.split("/", 1)[1].split("?", 1)[0].split("#", 1)[0].rpartition(":")[0].strip("[]")
+            try:
+                return in_networks(host, self.login_exempt)
+            except ValueError:  # a host name: gated
+                return False
+
+        return tuple(e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls") and not exempt(e))
 
     def to_zenoh(self, listen: tuple[str, ...] | None = None) -> zenoh.Config:
         """Build the layered :class:`zenoh.Config` (file → fields → overrides).

@@ -32,6 +32,17 @@ from .errors import BusConfigError, BusOpenError
 LOOPBACK = ("127.0.0.0/8", "::1/128")
 
 
+def in_networks(address: str, networks) -> bool:
+    """Whether the IP ``address`` (``localhost`` counts as 127.0.0.1) is in one of ``networks``."""
+    if address == "localhost":
+        address = "127.0.0.1"
+    ip = ipaddress.ip_address(address.split("%", 1)[0])
+    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+        ip = ip.ipv4_mapped
+    nets = (ipaddress.ip_network(str(net), strict=False) for net in networks)
+    return any(ip in net for net in nets if net.version == ip.version)
+
+
 class LoginThrottle:
     """Token buckets by source address: ``burst`` sessions at once, then ``rate_per_s`` a second.
 
@@ -65,10 +76,8 @@ class LoginThrottle:
         return str(ip)
 
     def exempt(self, address: str) -> bool:
-        ip = ipaddress.ip_address(address.split("%", 1)[0])
-        if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
-            ip = ip.ipv4_mapped
-        return any(ip in net for net in self._exempt if net.version == ip.version)
+        """Whether ``address`` passes unthrottled (it is in one of the ``exempt`` networks)."""
+        return in_networks(address, self._exempt)
 
     def allow(self, address: str, now_s: float) -> bool:
         """Whether ``address`` may open one more session at ``now_s`` (which spends a token)."""

@@ -90,7 +90,7 @@ def test_users_file_errors_name_the_line(tmp_path: Path) -> None:
         BusConfig(users_file=str(bad))
 
 
-@pytest.mark.parametrize("mode", [0o640, 0o604, 0o660])
+@pytest.mark.parametrize("mode", [0o640, 0o604, 0o660], ids=lambda mode: f"{mode:04o}")
 def test_a_users_file_others_may_read_is_refused_by_name(tmp_path: Path, mode: int) -> None:
     users = tmp_path / "users.txt"
     users.write_text("operator:op-secret\n")

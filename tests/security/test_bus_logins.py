@@ -129,3 +129,17 @@ def test_the_gate_relays_at_most_max_connections_at_once() -> None:
         gate.close()
         for sock in held + [target]:
             sock.close()
+
+
+def test_only_endpoints_others_can_reach_are_gated(tmp_path: Path) -> None:
+    users = tmp_path / "users.txt"
+    users.write_text("operator:op-secret\n")
+    users.chmod(0o600)
+    listen = ("tcp/127.0.0.1:7447", "tls/[::1]:7448", "tcp/0.0.0.0:7449", "tls/[::]:7450", "udp/0.0.0.0:7451")
+    tls = dict(tls_cert=str(users), tls_key=str(users))  # any file will do: nothing opens
+    assert BusConfig(listen=listen, users_file=str(users), **tls).gated() == ("tcp/0.0.0.0:7449", "tls/[::]:7450")
+    assert BusConfig(listen=listen, users_file=str(users), login_exempt=(), **tls).gated() == listen[:4]
+    assert BusConfig(listen=listen, **tls).gated() == ()  # no logins, nothing to throttle
+    assert BusConfig(listen=listen, users_file=str(users), logins_per_s=0, **tls).gated() == ()
+    with pytest.raises(BusConfigError, match="login_exempt"):
+        BusConfig(login_exempt=("10.0.0.0/33",))
