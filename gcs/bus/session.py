@@ -135,11 +135,10 @@ class FleetBus:
             raise BusClosedError("FleetBus.open: this bus was closed; make a new FleetBus")
         if self._session is not None:
             return self
-        listen = self._open_gates()
+        listen = self._plan_gates()
         try:
             session = zenoh.open(self._config.to_zenoh(listen))
         except Exception as exc:
-            self._close_gates()
             c = self._config
             reason = zenoh_reason(exc)
             if reason.startswith("Unable to connect"):
@@ -150,6 +149,8 @@ class FleetBus:
             ) from exc
         self._session = session
         try:
+            for gate in self._gates:  # once zenoh listens behind them: no session admitted in vain
+                gate.open()
             for kind in KINDS:
                 self._queryables.append(session.declare_queryable(
                     every_vessel(self.fleet, kind),
@@ -160,33 +161,26 @@ class FleetBus:
             raise
         return self
 
-    def _open_gates(self) -> tuple[str, ...]:
-        """Open a login gate on each gated endpoint (:meth:`BusConfig.gated`); zenoh's listen endpoints."""
+    def _plan_gates(self) -> tuple[str, ...]:
+        """A login gate (not open yet) for each gated endpoint (:meth:`BusConfig.gated`); zenoh's
+        listen endpoints: the others, and each gate's loopback target."""
         c = self._config
         gated = c.gated()
         if not gated:
             return c.listen
         throttle = LoginThrottle(c.logins_per_s, c.login_burst, c.login_exempt)
         listen = []
-        try:
-            for endpoint in c.listen:
-                if endpoint not in gated:
-                    listen.append(endpoint)
-                    continue
-                protocol, _, rest = endpoint.partition("/")
-                address, tail = rest, ""
-                for mark in "?#":
-                    if mark in address:
-                        address, more = address.split(mark, 1)
-                        tail = mark + more + tail
-                        break
-                host, _, port = address.rpartition(":")
-                inner = free_loopback_port()
-                self._gates.append(LoginGate((host.strip("[]"), int(port)), ("127.0.0.1", inner), throttle).open())
-                listen.append(f"{protocol}/127.0.0.1:{inner}{tail}")
-        except BaseException:
-            self._close_gates()
-            raise
+        for endpoint in c.listen:
+            if endpoint not in gated:
+                listen.append(endpoint)
+                continue
+            protocol, _, rest = endpoint.partition("/")
+            cut = min((i for i in (rest.find("?"), rest.find("#")) if i >= 0), default=len(rest))
+            address, tail = rest[:cut], rest[cut:]  # zenoh's ?metadata#config stay with the endpoint
+            host, _, port = address.rpartition(":")
+            inner = free_loopback_port()
+            self._gates.append(LoginGate((host.strip("[]"), int(port)), ("127.0.0.1", inner), throttle))
+            listen.append(f"{protocol}/127.0.0.1:{inner}{tail}")
         return tuple(listen)
 
     def _close_gates(self) -> None:

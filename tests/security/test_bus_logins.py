@@ -143,3 +143,55 @@ def test_only_endpoints_others_can_reach_are_gated(tmp_path: Path) -> None:
     assert BusConfig(listen=listen, users_file=str(users), logins_per_s=0, **tls).gated() == ()
     with pytest.raises(BusConfigError, match="login_exempt"):
         BusConfig(login_exempt=("10.0.0.0/33",))
+
+
+def test_oceano_gcs_counts_the_refused_logins_in_its_status(tmp_path: Path) -> None:
+    import json
+    import subprocess
+    import sys
+
+    from tests.procs import free_udp_port, oceano_process
+
+    users = tmp_path / "users.txt"
+    users.write_text("operator:op-secret\n")
+    pw = tmp_path / "operator.pw"
+    pw.write_text("op-secret\n")
+    for secret in (users, pw):
+        secret.chmod(0o600)
+    port = free_tcp_port()
+    toml = tmp_path / "gcs.toml"
+    toml.write_text(f'fleet = "{FLEET}"\n[[link]]\nurl = "udpin:127.0.0.1:{free_udp_port()}"\n[zenoh]\n'
+                    f'listen = ["tcp/127.0.0.1:{port}"]\nusers_file = "users.txt"\nlogin_exempt = []\n'
+                    'logins_per_s = 0.01\nlogin_burst = 3\n')
+    elsewhere = f"tcp/127.0.0.1:{port}#bind=127.0.0.2:0"
+
+    def status() -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "gcs.cli", "command", "status", "--json", "--fleet", FLEET,
+                               "--connect", elsewhere, "--user", "operator", "--password-file", str(pw),
+                               "--timeout", "2"], capture_output=True, text=True, timeout=60)
+
+    with oceano_process("gcs", "--config", str(toml), "-v", log=tmp_path / "gcs.log") as gcs:
+        first = wait_until(lambda: (out := status()).returncode == 0 and out, "the GCS to answer", [gcs], timeout_s=60)
+        before = json.loads(first.stdout)["result"]["service"]["bus"]
+        flooding = f"tcp/127.0.0.1:{port}"
+        assert not any(_login(flooding, f"guess-{i}") for i in range(20))
+        out = status()  # the operator's source has its own bucket: its second login of 3
+        assert out.returncode == 0, out.stderr
+        bus = json.loads(out.stdout)["result"]["service"]["bus"]
+    assert bus["sessions_refused_rate"] - before["sessions_refused_rate"] == 20 - 3
+    assert bus["sessions_admitted"] - before["sessions_admitted"] == 3 + 1
+
+
+def test_a_gate_port_already_taken_fails_open_naming_the_gate(tmp_path: Path) -> None:
+    import socket
+
+    users = tmp_path / "users.txt"
+    users.write_text("operator:op-secret\n")
+    users.chmod(0o600)
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        bus = FleetBus(BusConfig(fleet=FLEET, listen=(f"tcp/127.0.0.1:{port}",), users_file=str(users),
+                                 login_exempt=()))
+        with pytest.raises(BusOpenError, match=f"login gate on 127.0.0.1:{port}"):
+            bus.open()
+        assert not bus.is_open
