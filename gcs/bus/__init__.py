@@ -2,12 +2,13 @@
 
 One module a role: :mod:`~gcs.bus.keys` (the key space ``oceano/<fleet>/...``),
 :mod:`~gcs.bus.payloads` (the JSON payloads, their schemas and the command codec),
-:mod:`~gcs.bus.acl` (logins and the access control by role), :mod:`~gcs.bus.config`
-(:class:`BusConfig`), :mod:`~gcs.bus.session` (:class:`FleetBus`, the GCS's session),
-:mod:`~gcs.bus.client` (:func:`send_command`, :func:`asyncio_handler` and the console's
-:class:`FleetWatch`), :mod:`~gcs.bus.mesh` (several GCS processes on one mesh: their claims of
-networks and the merged replies), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in
-``__all__`` are the public face: ``from gcs.bus import FleetBus``.
+:mod:`~gcs.bus.acl` (logins and the access control by role), :mod:`~gcs.bus.gate` (logins throttled
+per source address), :mod:`~gcs.bus.config` (:class:`BusConfig`, TLS included),
+:mod:`~gcs.bus.session` (:class:`FleetBus`, the GCS's session), :mod:`~gcs.bus.client`
+(:func:`send_command`, :func:`asyncio_handler` and the console's :class:`FleetWatch`),
+:mod:`~gcs.bus.mesh` (several GCS processes on one mesh: their claims of networks and the merged
+replies), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in ``__all__`` are the
+public face: ``from gcs.bus import FleetBus``.
 """
 
 from .errors import (
@@ -56,7 +57,9 @@ from .payloads import (
 # The Zenoh session's modules load on first use (PEP 562): the core imports the payload
 # schemas and the key space from here, and stays free of Zenoh (a sans-IO core, a quick replay).
 _LAZY = {
-    **dict.fromkeys(("ACL_MESSAGES", "GCS_USER", "access_control", "read_credentials", "read_users_file"), "acl"),
+    **dict.fromkeys(("ACL_MESSAGES", "GCS_USER", "access_control", "check_private", "read_credentials",
+                     "read_users_file"), "acl"),
+    **dict.fromkeys(("GateStats", "LoginGate", "LoginThrottle"), "gate"),
     **dict.fromkeys(("FleetWatch", "asyncio_handler", "send_command"), "client"),
     **dict.fromkeys(("ENDPOINT_FORM", "ENDPOINT_PROTOCOLS", "MODES", "BusConfig", "check_endpoint",
                      "parse_cfg_override", "zenoh_reason"), "config"),
@@ -80,7 +83,7 @@ __all__ = [
     "GCS_USER", "KEY_ROOT", "KINDS", "MAX_COMMAND_BYTES", "MAX_COMMAND_DEPTH", "MODES", "SCHEMAS",
     "SCHEMA_GNSS", "SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_SAMPLE", "SCHEMA_STATE",
     "BusClosedError", "BusConfig", "BusConfigError", "BusError", "BusKeyError", "BusOpenError",
-    "BusPayloadError", "BusStats", "CommandHandler", "CommandPayloadError", "CommandRefused",
+    "BusPayloadError", "BusStats", "GateStats", "LoginGate", "LoginThrottle", "check_private", "CommandHandler", "CommandPayloadError", "CommandRefused",
     "CommandReplyError", "CommandTimeout", "FleetBus", "FleetWatch", "NetworkClaimed", "NotOwner",
     "access_control", "asyncio_handler", "check_endpoint", "check_fleet", "check_vessel", "command_key",
     "encode_payload", "every_vessel", "fleet_prefix", "is_fleet_name", "json_depth", "parse_cfg_override",

@@ -2,8 +2,8 @@
 
 Zenoh checks a login inside the router, and what it offers against a flood of them is router-wide
 (``transport/unicast/accept_timeout``, ``accept_pending``, ``max_sessions``): nothing per source, so
-one host guessing passwords on the ship's LAN would get ~1500 tries a second (measured on loopback,
-``benchmarks/login_flood.py``) and could crowd every other login out of ``accept_pending``. The GCS
+one host guessing passwords on the ship's LAN would get 500 to 1500 tries a second (one client
+process on loopback, ``benchmarks/login_flood.py``) and could crowd every other login out of ``accept_pending``. The GCS
 therefore listens itself: :class:`LoginGate` accepts on the configured address, asks
 :class:`LoginThrottle` (a token bucket per source, sans-IO) whether that source may open one more
 session now, and either relays the connection byte for byte to Zenoh's own listener on loopback or
@@ -11,9 +11,10 @@ closes it at once, counting the refusal. Every new zenoh session is one connecti
 a connection a second is a login a second. The relay carries the bytes untouched: over ``tls/`` the
 TLS session runs end to end between the console and Zenoh.
 
-Loopback sources pass by default (``exempt``): a process on the GCS's own host can reach Zenoh's
-loopback listener without the gate anyway, and the local tools (``oceano web`` beside the GCS) must
-not be slowed by their own reconnections.
+Loopback sources pass by default (``exempt``), and :meth:`gcs.bus.BusConfig.gated` puts no gate on
+a loopback endpoint at all: a process on the GCS's own host can reach Zenoh's loopback listener
+without the gate anyway, and the local tools (``oceano web`` beside the GCS) must not be slowed by
+their own reconnections.
 """
 
 from __future__ import annotations
@@ -32,13 +33,17 @@ from .errors import BusConfigError, BusOpenError
 LOOPBACK = ("127.0.0.0/8", "::1/128")
 
 
+def _ip(address: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
+    """The address a source is: IPv4 for an IPv4-mapped IPv6 one, no zone (``%eth0``); ValueError if none."""
+    ip = ipaddress.ip_address("127.0.0.1" if address == "localhost" else address.split("%", 1)[0])
+    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+        return ip.ipv4_mapped
+    return ip
+
+
 def in_networks(address: str, networks) -> bool:
     """Whether the IP ``address`` (``localhost`` counts as 127.0.0.1) is in one of ``networks``."""
-    if address == "localhost":
-        address = "127.0.0.1"
-    ip = ipaddress.ip_address(address.split("%", 1)[0])
-    if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
-        ip = ip.ipv4_mapped
+    ip = _ip(address)
     nets = (ipaddress.ip_network(str(net), strict=False) for net in networks)
     return any(ip in net for net in nets if net.version == ip.version)
 
@@ -68,9 +73,7 @@ class LoginThrottle:
     @staticmethod
     def source_key(address: str) -> str:
         """What a source counts as: the IPv4 address, the IPv6 /64 (``2001:db8:1:2::/64``)."""
-        ip = ipaddress.ip_address(address.split("%", 1)[0])
-        if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
-            ip = ip.ipv4_mapped
+        ip = _ip(address)
         if isinstance(ip, ipaddress.IPv6Address):
             return str(ipaddress.ip_network(f"{ip}/64", strict=False))
         return str(ip)

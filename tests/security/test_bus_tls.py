@@ -59,12 +59,17 @@ def pki(tmp_path_factory) -> Path:
 
 
 @contextmanager
-def router(pki: Path, protocol: str = "tls", mtls: bool = False) -> Iterator[str]:
-    """The GCS's embedded router on a fresh loopback port, logins required; yields its endpoint."""
+def router(pki: Path, protocol: str = "tls", mtls: bool = False, gated: bool = False) -> Iterator[str]:
+    """The GCS's embedded router on a fresh loopback port, logins required; yields its endpoint.
+
+    ``gated``: behind the login gate, as on the ship's LAN (loopback is otherwise not gated).
+    """
     endpoint = f"{protocol}/127.0.0.1:{free_tcp_port()}"
     tls = {} if protocol != "tls" else dict(tls_ca=str(pki / "ca.pem"), tls_cert=str(pki / "router.pem"),
                                             tls_key=str(pki / "router.key"), tls_mtls=mtls)
-    cfg = BusConfig(fleet=FLEET, listen=(endpoint,), users_file=str(pki / "users.txt"), **tls)
+    cfg = BusConfig(fleet=FLEET, listen=(endpoint,), users_file=str(pki / "users.txt"),
+                    login_exempt=() if gated else ("127.0.0.0/8",), **tls)
+    assert cfg.gated() == ((endpoint,) if gated else ())
     with FleetBus(cfg) as bus:
         bus.serve_commands(lambda request: {"verb": request["verb"]})
         yield endpoint
@@ -136,9 +141,13 @@ class RecordingRelay:
             s.close()
 
 
-def test_a_console_with_the_ca_connects_over_tls_and_commands(pki: Path) -> None:
-    with router(pki) as endpoint:
+@pytest.mark.parametrize("gated", [False, True], ids=["direct", "through-the-login-gate"])
+def test_a_console_with_the_ca_connects_over_tls_and_commands(pki: Path, gated: bool) -> None:
+    with router(pki, gated=gated) as endpoint:
         reply = send_command(_console(endpoint, tls_ca=str(pki / "ca.pem")), FLEET, {"verb": "hold"}, 3.0)
+        # the gate relays TLS untouched: the console still checks the router's certificate end to end
+        with pytest.raises(BusOpenError):
+            FleetBus(_console(endpoint, tls_ca=str(pki / "other-ca.pem"))).open().close()
     assert reply == {"ok": True, "result": {"verb": "hold"}}
 
 
