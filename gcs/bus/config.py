@@ -20,7 +20,7 @@ import zenoh
 
 from .acl import GCS_USER, access_control, auth_settings, check_private, read_users_file
 from .errors import BusConfigError, BusKeyError
-from .gate import LOOPBACK, in_networks
+from .gate import LOOPBACK, in_networks, parse_networks
 from .keys import check_fleet
 
 MODES = ("router", "peer", "client")
@@ -74,6 +74,15 @@ def check_endpoint(endpoint: str, what: str = "endpoint") -> str:
     if why is not None:
         raise BusConfigError(f"{what} {endpoint!r}: {why}; {ENDPOINT_FORM}")
     return endpoint
+
+
+def split_endpoint(endpoint: str) -> tuple[str, str, int, str]:
+    """``(protocol, host, port, tail)`` of a checked HOST:PORT endpoint: ``tls/[::]:7447#x=1`` is
+    ``("tls", "::", 7447, "#x=1")``; ``tail`` is zenoh's ``?metadata#config``, if any."""
+    protocol, _, rest = endpoint.partition("/")
+    cut = min((i for i in (rest.find("?"), rest.find("#")) if i >= 0), default=len(rest))
+    host, _, port = rest[:cut].rpartition(":")
+    return protocol, host.strip("[]"), int(port), rest[cut:]
 
 
 _RUST_LOCATION = re.compile(r"\s*\bat\s+\S+?\.rs:\d+(?::\d+)?\.?")
@@ -224,10 +233,7 @@ class BusConfig:
             raise BusConfigError(f"logins_per_s={self.logins_per_s!r}, login_burst={self.login_burst!r}: "
                                  "need logins_per_s >= 0 (0: no limit) and login_burst >= 1")
         object.__setattr__(self, "login_exempt", tuple(self.login_exempt))
-        try:
-            in_networks("127.0.0.1", self.login_exempt)
-        except ValueError as exc:
-            raise BusConfigError(f"login_exempt={list(self.login_exempt)!r}: {exc}") from None
+        parse_networks(self.login_exempt)
         pairs = []
         for item in self.overrides:
             if isinstance(item, str):
@@ -326,14 +332,15 @@ class BusConfig:
         if self.mode == "client" or self.users_file is None or self.logins_per_s == 0:
             return ()
 
-        def exempt(endpoint: str) -> bool:
-            host = endpoint.split("/", 1)[1].split("?", 1)[0].split("#", 1)[0].rpartition(":")[0].strip("[]")
-            try:
-                return in_networks(host, self.login_exempt)
-            except ValueError:  # a host name: gated
-                return False
+        exempt = parse_networks(self.login_exempt)
 
-        return tuple(e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls") and not exempt(e))
+        def reachable(endpoint: str) -> bool:
+            try:
+                return not in_networks(split_endpoint(endpoint)[1], exempt)
+            except ValueError:  # a host name: gated
+                return True
+
+        return tuple(e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls") and reachable(e))
 
     def to_zenoh(self, listen: tuple[str, ...] | None = None) -> zenoh.Config:
         """Build the layered :class:`zenoh.Config` (file → fields → overrides).

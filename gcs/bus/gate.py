@@ -41,11 +41,22 @@ def _ip(address: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
     return ip
 
 
-def in_networks(address: str, networks) -> bool:
-    """Whether the IP ``address`` (``localhost`` counts as 127.0.0.1) is in one of ``networks``."""
+Network = ipaddress.IPv4Network | ipaddress.IPv6Network
+
+
+def parse_networks(texts: tuple[str, ...], what: str = "login_exempt") -> tuple[Network, ...]:
+    """``("127.0.0.0/8", "::1")`` as networks; a :class:`BusConfigError` naming ``what`` if one is not."""
+    try:
+        return tuple(ipaddress.ip_network(t, strict=False) for t in texts)
+    except (TypeError, ValueError) as exc:
+        raise BusConfigError(f"{what}={list(texts)!r}: {exc}") from None
+
+
+def in_networks(address: str, networks: tuple[Network, ...]) -> bool:
+    """Whether the IP ``address`` (``localhost`` counts as 127.0.0.1) is in one of ``networks``;
+    ValueError if it is no IP address."""
     ip = _ip(address)
-    nets = (ipaddress.ip_network(str(net), strict=False) for net in networks)
-    return any(ip in net for net in nets if net.version == ip.version)
+    return any(ip in net for net in networks if net.version == ip.version)
 
 
 class LoginThrottle:
@@ -61,10 +72,7 @@ class LoginThrottle:
         if not (rate_per_s > 0 and burst >= 1 and max_sources >= 1):
             raise BusConfigError(f"login throttle rate_per_s={rate_per_s!r}, burst={burst!r}: "
                                  "need rate_per_s > 0 and burst >= 1")
-        try:
-            self._exempt = tuple(ipaddress.ip_network(n, strict=False) for n in exempt)
-        except ValueError as exc:
-            raise BusConfigError(f"login exempt networks {list(exempt)!r}: {exc}") from None
+        self._exempt = parse_networks(exempt)
         self.rate_per_s = float(rate_per_s)
         self.burst = int(burst)
         self._max = max_sources

@@ -23,7 +23,7 @@ from typing import Any
 
 import zenoh
 
-from .config import BusConfig, zenoh_reason
+from .config import BusConfig, split_endpoint, zenoh_reason
 from .errors import BusClosedError, BusError, BusKeyError, BusOpenError, BusPayloadError, CommandRefused
 from .gate import LoginGate, LoginThrottle, free_loopback_port
 from .keys import ALIVE, KINDS, command_key, every_vessel, fleet_prefix, gcs_key, vessel_key
@@ -174,13 +174,10 @@ class FleetBus:
             if endpoint not in gated:
                 listen.append(endpoint)
                 continue
-            protocol, _, rest = endpoint.partition("/")
-            cut = min((i for i in (rest.find("?"), rest.find("#")) if i >= 0), default=len(rest))
-            address, tail = rest[:cut], rest[cut:]  # zenoh's ?metadata#config stay with the endpoint
-            host, _, port = address.rpartition(":")
+            protocol, host, port, tail = split_endpoint(endpoint)
             inner = free_loopback_port()
-            self._gates.append(LoginGate((host.strip("[]"), int(port)), ("127.0.0.1", inner), throttle))
-            listen.append(f"{protocol}/127.0.0.1:{inner}{tail}")
+            self._gates.append(LoginGate((host, port), ("127.0.0.1", inner), throttle))
+            listen.append(f"{protocol}/127.0.0.1:{inner}{tail}")  # zenoh's ?metadata#config stay with it
         return tuple(listen)
 
     def _close_gates(self) -> None:
