@@ -9,8 +9,9 @@ The GCS's embedded router with a users file on loopback, two ways:
 First, ``--attempts`` logins with a wrong password from one source, as fast as one client process
 can make them: attempts a second, and how many reached zenoh's password check. Then, for an
 operator who logged in, the price of the relay: the round trip of ``--queries`` gets of the
-latest values (median and 99th percentile, ms) and the samples a subscriber receives of
-``--puts`` puts of ~330 bytes, direct and through the gate. Ratios gate / zenoh at the end.
+latest values (median and 99th percentile, ms) and the fraction of ``--puts`` puts of ~330 bytes a
+subscriber receives (with the rate it took them at: a loaded machine makes that figure noisy),
+direct and through the gate. Ratios gate / zenoh at the end.
 Run: ``python benchmarks/login_flood.py``.
 """
 
@@ -107,8 +108,8 @@ def main() -> None:
     z, g = results["zenoh"], results["gate"]
     print(f"gate / zenoh: wrong passwords checked {g['reached_zenoh']}/{z['reached_zenoh']} "
           f"= {g['reached_zenoh'] / z['reached_zenoh']:.3f}; get round trip (median) "
-          f"{g['get_ms_median'] / z['get_ms_median']:.2f}x; puts delivered a second "
-          f"{g['puts_per_s'] / z['puts_per_s']:.2f}x")
+          f"{g['get_ms_median'] / z['get_ms_median']:.2f}x, p99 {g['get_ms_p99'] / z['get_ms_p99']:.2f}x; "
+          f"puts delivered {g['delivered'] / z['delivered']:.3f}x")
 
 
 if __name__ == "__main__":

@@ -247,6 +247,14 @@ class LoginGate:
             self._count("sessions_failed")
             writer.transport.abort()
             return
+        for w in (writer, far_writer):
+            # asyncio sets TCP_NODELAY only on sockets made with IPPROTO_TCP, not on those accepted
+            # from a server socket of protocol 0: without it Nagle holds zenoh's small frames back
+            # for the peer's delayed ack (~40 ms a round trip, measured)
+            sock = w.get_extra_info("socket")
+            if sock is not None:
+                with contextlib.suppress(OSError):
+                    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._count("sessions_admitted")
         self._open += 1
         try:
