@@ -18,8 +18,9 @@ from typing import Literal
 
 import zenoh
 
-from .acl import GCS_USER, access_control, auth_settings, read_users_file
+from .acl import GCS_USER, access_control, auth_settings, check_private, read_users_file
 from .errors import BusConfigError, BusKeyError
+from .gate import LOOPBACK, in_networks, parse_networks
 from .keys import check_fleet
 
 MODES = ("router", "peer", "client")
@@ -73,6 +74,15 @@ def check_endpoint(endpoint: str, what: str = "endpoint") -> str:
     if why is not None:
         raise BusConfigError(f"{what} {endpoint!r}: {why}; {ENDPOINT_FORM}")
     return endpoint
+
+
+def split_endpoint(endpoint: str) -> tuple[str, str, int, str]:
+    """``(protocol, host, port, tail)`` of a checked HOST:PORT endpoint: ``tls/[::]:7447#x=1`` is
+    ``("tls", "::", 7447, "#x=1")``; ``tail`` is zenoh's ``?metadata#config``, if any."""
+    protocol, _, rest = endpoint.partition("/")
+    cut = min((i for i in (rest.find("?"), rest.find("#")) if i >= 0), default=len(rest))
+    host, _, port = rest[:cut].rpartition(":")
+    return protocol, host.strip("[]"), int(port), rest[cut:]
 
 
 _RUST_LOCATION = re.compile(r"\s*\bat\s+\S+?\.rs:\d+(?::\d+)?\.?")
@@ -165,6 +175,13 @@ class BusConfig:
     users_file: str | None = None
     operators: tuple[str, ...] = ("operator",)
     gcs_users: tuple[str, ...] = (GCS_USER,)
+    tls_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    tls_mtls: bool = False
+    logins_per_s: float = 1.0
+    login_burst: int = 5
+    login_exempt: tuple[str, ...] = LOOPBACK
 
     def __post_init__(self) -> None:
         try:
@@ -211,6 +228,12 @@ class BusConfig:
             missing = [u for u in self.operators if u not in users]
             if missing:
                 raise BusConfigError(f"users_file={self.users_file!r}: operator(s) {missing} have no password there")
+        self._check_tls()
+        if not (self.logins_per_s >= 0 and math.isfinite(self.logins_per_s)) or self.login_burst < 1:
+            raise BusConfigError(f"logins_per_s={self.logins_per_s!r}, login_burst={self.login_burst!r}: "
+                                 "need logins_per_s >= 0 (0: no limit) and login_burst >= 1")
+        object.__setattr__(self, "login_exempt", tuple(self.login_exempt))
+        parse_networks(self.login_exempt)
         pairs = []
         for item in self.overrides:
             if isinstance(item, str):
@@ -219,6 +242,50 @@ class BusConfig:
                 raise BusConfigError(f"overrides item {item!r}: must be (key, json5_value)")
             pairs.append((item[0], item[1]))
         object.__setattr__(self, "overrides", tuple(pairs))
+
+    def _tls_endpoints(self) -> tuple[bool, bool]:
+        """Whether this session listens on and connects to ``tls/`` endpoints."""
+        listens = self.mode != "client" and any(e.startswith("tls/") for e in self.listen)
+        return listens, any(e.startswith("tls/") for e in self.connect)
+
+    def _check_tls(self) -> None:
+        listens, connects = self._tls_endpoints()
+        given = [n for n in ("tls_ca", "tls_cert", "tls_key") if getattr(self, n) is not None]
+        if (given or self.tls_mtls) and not (listens or connects):
+            raise BusConfigError(f"{', '.join(given) or 'tls_mtls'}: no tls/ endpoint to use it on "
+                                 "(listen or connect tls/HOST:PORT)")
+        if (self.tls_cert is None) != (self.tls_key is None):
+            raise BusConfigError("tls_cert and tls_key: give both (the certificate and its private key) or neither")
+        if listens and self.tls_cert is None:
+            raise BusConfigError(f"listen={list(self.listen)}: a tls/ endpoint needs tls_cert and tls_key "
+                                 "(the router's certificate and private key)")
+        if (connects or self.tls_mtls) and self.tls_ca is None:
+            why = "tls_mtls" if self.tls_mtls and not connects else f"connect={list(self.connect)}"
+            raise BusConfigError(f"{why}: needs tls_ca (--tls-ca: the CA that signed the router's certificate)")
+        if self.tls_mtls and connects and self.tls_cert is None:
+            raise BusConfigError("tls_mtls: a client needs tls_cert and tls_key (its own certificate)")
+        for name in ("tls_ca", "tls_cert"):
+            path = getattr(self, name)
+            if path is not None and not Path(path).is_file():
+                raise BusConfigError(f"{name} {path!r}: no such file")
+        if self.tls_key is not None:
+            check_private(self.tls_key, "tls_key")
+
+    def tls_settings(self) -> list[tuple[str, str]]:
+        """Zenoh's ``transport/link/tls`` settings of the ``tls_*`` fields (``(key, json5)`` pairs)."""
+        listens, connects = self._tls_endpoints()
+        if not (listens or connects):
+            return []
+        tls: dict[str, object] = {"enable_mtls": self.tls_mtls, "verify_name_on_connect": True}
+        if self.tls_ca is not None:
+            tls["root_ca_certificate"] = str(Path(self.tls_ca).resolve())
+        if self.tls_cert is not None:
+            cert, key = str(Path(self.tls_cert).resolve()), str(Path(self.tls_key).resolve())
+            if listens:
+                tls.update(listen_certificate=cert, listen_private_key=key)
+            if connects:
+                tls.update(connect_certificate=cert, connect_private_key=key)
+        return [("transport/link/tls", json.dumps(tls))]
 
     @classmethod
     def client(
@@ -231,12 +298,17 @@ class BusConfig:
         overrides: tuple = (),
         config_file: str | None = None,
         credentials: tuple[str, str] | None = None,
+        tls_ca: str | None = None,
+        tls_cert: str | None = None,
+        tls_key: str | None = None,
+        tls_mtls: bool = False,
     ) -> BusConfig:
         """A console's configuration: client mode, no listening, quick reconnection."""
         return cls(fleet=fleet, mode="client", listen=(), connect=tuple(connect),
                    connect_timeout_s=connect_timeout_s,
                    reconnect_period_s=reconnect_period_s, overrides=tuple(overrides),
-                   config_file=config_file, credentials=credentials)
+                   config_file=config_file, credentials=credentials, tls_ca=tls_ca, tls_cert=tls_cert,
+                   tls_key=tls_key, tls_mtls=tls_mtls)
 
     def access_control(self) -> dict:
         """The zenoh ``access_control`` section that gives every account of ``users_file``
@@ -253,8 +325,28 @@ class BusConfig:
         own = () if self.credentials is None else (self.credentials[0],)
         return tuple(dict.fromkeys(self.gcs_users + own))
 
-    def to_zenoh(self) -> zenoh.Config:
-        """Build the layered :class:`zenoh.Config` (file → fields → overrides)."""
+    def gated(self) -> tuple[str, ...]:
+        """The listen endpoints a login gate fronts (see ``logins_per_s``), when sessions log in: a
+        router's tcp/ and tls/ ones, but those on an address of ``login_exempt`` (loopback: every
+        source there would be exempt, and the relay only costs time)."""
+        if self.mode == "client" or self.users_file is None or self.logins_per_s == 0:
+            return ()
+
+        exempt = parse_networks(self.login_exempt)
+
+        def reachable(endpoint: str) -> bool:
+            try:
+                return not in_networks(split_endpoint(endpoint)[1], exempt)
+            except ValueError:  # a host name: gated
+                return True
+
+        return tuple(e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls") and reachable(e))
+
+    def to_zenoh(self, listen: tuple[str, ...] | None = None) -> zenoh.Config:
+        """Build the layered :class:`zenoh.Config` (file → fields → overrides).
+
+        ``listen`` replaces the ``listen`` endpoints (those behind a login gate, :class:`FleetBus`).
+        """
         if self.config_file is not None:
             try:
                 conf = zenoh.Config.from_file(Path(self.config_file))
@@ -264,7 +356,7 @@ class BusConfig:
             conf = zenoh.Config()
         settings: list[tuple[str, str]] = [("mode", json.dumps(self.mode))]
         if self.mode != "client":
-            settings.append(("listen/endpoints", json.dumps(list(self.listen))))
+            settings.append(("listen/endpoints", json.dumps(list(self.listen if listen is None else listen))))
         if self.connect:
             settings.append(("connect/endpoints", json.dumps(list(self.connect))))
         settings.append(("scouting/multicast/enabled", json.dumps(self.multicast_scouting)))
@@ -284,6 +376,7 @@ class BusConfig:
             })))
         acl = None if self.users_file is None else self.access_control()
         settings += auth_settings(self.credentials, self.users_file, self.gcs_users[0], acl)
+        settings += self.tls_settings()
         for key, value in settings + list(self.overrides):
             try:
                 conf.insert_json5(key, value)

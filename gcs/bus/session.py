@@ -23,8 +23,9 @@ from typing import Any
 
 import zenoh
 
-from .config import BusConfig, zenoh_reason
+from .config import BusConfig, split_endpoint, zenoh_reason
 from .errors import BusClosedError, BusError, BusKeyError, BusOpenError, BusPayloadError, CommandRefused
+from .gate import LoginGate, LoginThrottle, free_loopback_port
 from .keys import ALIVE, KINDS, command_key, every_vessel, fleet_prefix, gcs_key, vessel_key
 from .payloads import (
     check_command_size,
@@ -57,6 +58,11 @@ class BusStats:
     #: Commands refused unparsed: over :data:`~gcs.bus.payloads.MAX_COMMAND_BYTES` or ``MAX_COMMAND_DEPTH``.
     commands_refused: int = 0
     alive_tokens: int = 0
+    #: Sessions (logins) the login gate let through and refused (:class:`gcs.bus.gate.GateStats`).
+    sessions_admitted: int = 0
+    sessions_refused_rate: int = 0
+    sessions_refused_busy: int = 0
+    sessions_failed: int = 0
 
 
 class _Slot:
@@ -97,6 +103,7 @@ class FleetBus:
         self._queryables: list[zenoh.Queryable] = []
         self._command_queryables: list[zenoh.Queryable] = []
         self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
+        self._gates: list[LoginGate] = []
 
     # -- lifecycle ----------------------------------------------------------------
 
@@ -128,9 +135,9 @@ class FleetBus:
             raise BusClosedError("FleetBus.open: this bus was closed; make a new FleetBus")
         if self._session is not None:
             return self
-        conf = self._config.to_zenoh()
+        listen = self._plan_gates()
         try:
-            session = zenoh.open(conf)
+            session = zenoh.open(self._config.to_zenoh(listen))
         except Exception as exc:
             c = self._config
             reason = zenoh_reason(exc)
@@ -142,6 +149,8 @@ class FleetBus:
             ) from exc
         self._session = session
         try:
+            for gate in self._gates:  # once zenoh listens behind them: no session admitted in vain
+                gate.open()
             for kind in KINDS:
                 self._queryables.append(session.declare_queryable(
                     every_vessel(self.fleet, kind),
@@ -151,6 +160,29 @@ class FleetBus:
             self.close()
             raise
         return self
+
+    def _plan_gates(self) -> tuple[str, ...]:
+        """A login gate (not open yet) for each gated endpoint (:meth:`BusConfig.gated`); zenoh's
+        listen endpoints: the others, and each gate's loopback target."""
+        c = self._config
+        gated = c.gated()
+        if not gated:
+            return c.listen
+        throttle = LoginThrottle(c.logins_per_s, c.login_burst, c.login_exempt)
+        listen = []
+        for endpoint in c.listen:
+            if endpoint not in gated:
+                listen.append(endpoint)
+                continue
+            protocol, host, port, tail = split_endpoint(endpoint)
+            inner = free_loopback_port()
+            self._gates.append(LoginGate((host, port), ("127.0.0.1", inner), throttle))
+            listen.append(f"{protocol}/127.0.0.1:{inner}{tail}")  # zenoh's ?metadata#config stay with it
+        return tuple(listen)
+
+    def _close_gates(self) -> None:
+        for gate in self._gates:  # kept, closed, for their counts in stats()
+            gate.close()
 
     def close(self) -> None:
         """Undeclare everything and close the session. Idempotent.
@@ -177,11 +209,13 @@ class FleetBus:
                 entity.undeclare()
             except Exception:  # already gone with a dying session: nothing left to free
                 pass
-        if session is not None:
-            try:
+        try:
+            if session is not None:
                 session.close()
-            except Exception as exc:
-                raise BusError(f"closing the zenoh session of fleet {self.fleet!r}: {exc}") from exc
+        except Exception as exc:
+            raise BusError(f"closing the zenoh session of fleet {self.fleet!r}: {exc}") from exc
+        finally:
+            self._close_gates()
 
     def __enter__(self) -> FleetBus:
         return self.open()
@@ -426,4 +460,7 @@ class FleetBus:
         with self._lock:
             counts = dict(self._counts)
             counts["alive_tokens"] = len(self._tokens)
+        for gate in self._gates:
+            for name, value in vars(gate.stats()).items():
+                counts[name] += value
         return BusStats(**counts)
