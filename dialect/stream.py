@@ -15,6 +15,16 @@ bounded time (about a millisecond) however it was made. No link sends that much:
 holds one frame, or a few dozen from a router that packs them, and UDP's checksum leaves bit
 errors to the radio side.
 
+Frames a signature verifier refuses are bounded tighter, since each costs a CRC and a SHA-256
+per candidate key: after ``max_refused`` refusals in one datagram its rest is dropped the same
+way, unparsed and unhashed (a datagram of 256 wrong-key frames costs 3 checks, not 256). Given
+the datagram's ``source`` and the time, a per-source token bucket of refusals per second
+narrows that to one refusal per datagram for a source that keeps sending refused frames. It
+never shuts a source out: every boat may reach the GCS through one radio, i.e. one address, so
+each datagram's frames are still checked up to its first refusal, and a good frame is never
+refused for where it came from. A verifier's verdict comes before the payload is decoded, so a
+refused frame costs no decode either.
+
 Byte accounting is exact: ``stats.bytes_in == stats.bytes_good + stats.bytes_discarded +
 parser.pending``. :class:`Encoder` packs messages for one source system with its own sequence
 numbers (and, when given a key, MAVLink 2 signatures).
@@ -121,6 +131,10 @@ class ParserStats:
     replay: int = 0
     future: int = 0
     flood: int = 0
+    #: FLOOD events that cut a datagram after its budget of refused frames (also in ``flood``).
+    flood_refused: int = 0
+    #: Datagrams whose source had spent its refusal bucket: one refusal ended them.
+    source_spent: int = 0
 
     def as_dict(self) -> dict[str, int]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -154,35 +168,80 @@ class FrameParser:
         truncated), or this many frames (verified or refused by the verifier), in one datagram,
         the rest of it is dropped as one ``FLOOD`` event. The defaults cost about 0.1 ms and
         3 ms of parsing; no genuine datagram comes near either.
+    max_refused : int
+        Datagram mode only: after this many frames refused by the verifier in one datagram, the
+        rest of it is dropped as one ``FLOOD`` event (about 10 µs a refusal).
+    refused_per_s, refused_burst : float
+        The per-source bucket (datagram mode, when ``feed`` is given a ``source`` and
+        ``now_s``): a source may have ``refused_burst`` frames refused at once and
+        ``refused_per_s`` a second after that; a datagram from a source whose bucket is empty
+        is cut at its first refused frame. A boat with a wrong or stale key on a 5 Hz link
+        stays under the default rate.
+    max_sources : int
+        Buckets kept (the least recently heard source's is forgotten first, and starts full
+        when it comes back: forgetting is lenient, never a lock-out).
     """
 
     datagram: bool = False
     verifier: object = None
     max_rejects: int = 64
     max_frames: int = 256
+    max_refused: int = 3
+    refused_per_s: float = 10.0
+    refused_burst: float = 30.0
+    max_sources: int = 256
     stats: ParserStats = field(default_factory=ParserStats)
     _buf: bytearray = field(default_factory=bytearray, repr=False)
     _offset: int = 0  # stream offset of _buf[0]
     _mav: mav.MAVLink = field(default_factory=lambda: mav.MAVLink(None), repr=False)
     _rejects_left: int = field(default=_UNBOUNDED, repr=False)  # of the datagram being parsed
     _frames_left: int = field(default=_UNBOUNDED, repr=False)
+    _refused_left: int = field(default=_UNBOUNDED, repr=False)
+    #: source -> [tokens, time (s) they were counted]; insertion order is recency.
+    _buckets: dict = field(default_factory=dict, repr=False)
 
     @property
     def pending(self) -> int:
         """Bytes held while waiting for the rest of a frame."""
         return len(self._buf)
 
-    def feed(self, data: bytes) -> list[Event]:
-        """Add received bytes; return the events they complete, in stream order."""
+    def feed(self, data: bytes, source: object = None, now_s: float | None = None) -> list[Event]:
+        """Add received bytes; return the events they complete, in stream order.
+
+        ``source`` (hashable: the sender's address) and ``now_s`` (s, any monotonic clock) put
+        a datagram under its source's bucket of refusals; without them only the per-datagram
+        bounds apply.
+        """
         self.stats.bytes_in += len(data)
         self._buf += data
         if not self.datagram:
             return self._scan()
-        self._rejects_left, self._frames_left = self.max_rejects, self.max_frames
+        bucket = None if source is None or now_s is None else self._bucket(source, now_s)
+        refusals = self.max_refused
+        if bucket is not None and bucket[0] < 1.0:
+            refusals = 1
+            self.stats.source_spent += 1
+        self._rejects_left, self._frames_left, self._refused_left = self.max_rejects, self.max_frames, refusals
         events = self._scan()
         events.extend(self.flush())
-        self._rejects_left = self._frames_left = _UNBOUNDED
+        if bucket is not None:
+            bucket[0] = max(0.0, bucket[0] - (refusals - self._refused_left))
+        self._rejects_left = self._frames_left = self._refused_left = _UNBOUNDED
         return events
+
+    def _bucket(self, source: object, now_s: float) -> list[float]:
+        """``source``'s bucket, refilled to ``now_s`` and moved to the recent end."""
+        bucket = self._buckets.pop(source, None)
+        if bucket is None:
+            bucket = [self.refused_burst, now_s]
+            if len(self._buckets) >= self.max_sources:
+                del self._buckets[next(iter(self._buckets))]
+        else:
+            dt_s = max(0.0, now_s - bucket[1])  # a clock that steps back refills nothing
+            bucket[0] = min(self.refused_burst, bucket[0] + dt_s * self.refused_per_s)
+            bucket[1] = now_s
+        self._buckets[source] = bucket
+        return bucket
 
     def flush(self) -> list[Event]:
         """End of input: report a partial frame as truncated and search what followed its marker.
@@ -261,14 +320,9 @@ class FrameParser:
                 self._reject(BadKind.CRC, f"message id {msgid}, {total} bytes", events)
                 continue
             raw = bytes(buf[:total])
-            try:
-                msg = self._mav.decode(bytearray(raw))
-            except Exception as exc:  # pymavlink raises MAVError and struct.error alike
-                self._reject(BadKind.DECODE, f"message id {msgid}: {exc}", events)
-                continue
             sysid, compid, seq = (buf[5], buf[6], buf[4]) if v2 else (buf[3], buf[4], buf[2])
             authenticated = False
-            if self.verifier is not None:
+            if self.verifier is not None:  # before the decode: a refused frame is never decoded
                 verdict = self.verifier.check(raw, sysid, compid, msgid, signed)
                 if not verdict.accepted:
                     kind = BadKind(verdict.value)
@@ -276,9 +330,18 @@ class FrameParser:
                                            sysid, msgid))
                     setattr(self.stats, kind.value, getattr(self.stats, kind.value) + 1)
                     self._discard(total)
+                    self._refused_left -= 1
+                    if self._refused_left <= 0 and buf:
+                        self.stats.flood_refused += 1
+                        self._flood("refused frames: the datagram's budget is spent", events)
                     self._count_frame(events)
                     continue
                 authenticated = signed
+            try:
+                msg = self._mav.decode(bytearray(raw))
+            except Exception as exc:  # pymavlink raises MAVError and struct.error alike
+                self._reject(BadKind.DECODE, f"message id {msgid}: {exc}", events)
+                continue
             events.append(Frame(msg, raw, sysid, compid, seq, msgid, signed, authenticated))
             self.stats.frames += 1
             self.stats.bytes_good += total

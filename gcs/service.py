@@ -257,8 +257,9 @@ class GcsService:
     # ------------------------------------------------------------------ receive
     def _on_data(self, name: str, data: bytes, addr: Any) -> None:
         self.stats.datagrams += 1
+        now_s = self.clock()
         try:
-            frames = self.core.parse(name, data)
+            frames = self.core.parse(name, data, addr, now_s)
         except Exception as exc:  # the service keeps running
             self._fault("parse", exc)
             return
@@ -267,7 +268,7 @@ class GcsService:
             for f in frames:  # logged before they are processed; a failing write is counted, never raised
                 self._tlog.write(t, f.raw)
         try:
-            actions = self.core.handle(name, addr, frames, self.clock())
+            actions = self.core.handle(name, addr, frames, now_s)
         except Exception as exc:  # the service keeps running; the tlog holds the input for a post-mortem
             self._fault("handle", exc)
             return

@@ -143,13 +143,14 @@ class GcsCore(Replanning):
     # ------------------------------------------------------------------ receive
     def receive(self, link: str, addr: object, data: bytes, now_s: float) -> list[Action]:
         """Bytes from a link (one datagram, or a serial read): :meth:`parse`, :meth:`handle`, :meth:`flush`."""
-        return self.handle(link, addr, self.parse(link, data), now_s) + self.flush()
+        return self.handle(link, addr, self.parse(link, data, addr, now_s), now_s) + self.flush()
 
-    def parse(self, link: str, data: bytes) -> list[Frame]:
+    def parse(self, link: str, data: bytes, addr: object = None, now_s: float | None = None) -> list[Frame]:
         """The verified frames in ``data``; bad and refused ones are counted (the service logs
-        the good ones)."""
+        the good ones). With the sender's ``addr`` and ``now_s`` (s), a sender that keeps
+        sending refused frames is held to one refusal a datagram (see :class:`FrameParser`)."""
         frames = []
-        for event in self.parser(link).feed(data):
+        for event in self.parser(link).feed(data, addr, now_s):
             if isinstance(event, Frame):
                 frames.append(event)
             elif event.kind in REJECTED_KINDS:

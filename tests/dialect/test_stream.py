@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from dialect._generated import oceano as mav
 from dialect.messages import Valid, VesselSample
+from dialect.signing import SignatureVerifier
 from dialect.stream import BadFrame, BadKind, Encoder, Frame, FrameParser
 
 
@@ -225,3 +226,80 @@ def test_bounded_datagrams_account_for_every_byte(parts: list[bytes], max_reject
     assert pos == len(data)
     assert sum(isinstance(e, Frame) for e in events) <= max_frames
     assert p.stats.flood <= 1
+
+
+# ------------------------------------------------------------ frames the verifier refuses
+FLEET_KEY, WRONG_KEY = bytes(range(32)), bytes(range(100, 132))
+
+
+def _signed(n: int, key: bytes, sysid: int = 3) -> list[bytes]:
+    enc = Encoder(sysid, 1, signing_key=key)
+    return [enc.encode(VesselSample(1000 * k, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL)) for k in range(n)]
+
+
+def _checks(v: SignatureVerifier) -> int:
+    """Signature checks the verifier made (one key here: one SHA-256 each)."""
+    return sum(v.counts.values())
+
+
+def test_a_datagram_of_wrong_key_frames_costs_a_few_checks_and_keeps_the_genuine_ones() -> None:
+    v = SignatureVerifier(FLEET_KEY)
+    p = FrameParser(datagram=True, verifier=v)
+    genuine = _signed(3, FLEET_KEY)
+    flood = _signed(256, WRONG_KEY)  # valid CRCs, fresh timestamps, the boat's own id
+    events = p.feed(genuine[0] + b"".join(flood) + genuine[1])
+    assert _good(events) == [genuine[0]]  # the one before the budget ran out is kept
+    assert _checks(v) == 1 + 3 and p.stats.bad_signature == 3  # not 256
+    assert p.stats.flood == p.stats.flood_refused == 1 and _accounted(p)
+    assert events[-1].kind is BadKind.FLOOD and events[-1].nbytes == sum(map(len, flood[3:])) + len(genuine[1])
+    assert _good(p.feed(genuine[2])) == [genuine[2]]  # the next datagram is judged afresh
+
+
+def test_a_source_that_keeps_sending_refused_frames_gets_one_check_a_datagram_and_its_good_frames_pass() -> None:
+    v = SignatureVerifier(FLEET_KEY)
+    p = FrameParser(datagram=True, verifier=v, refused_per_s=10.0, refused_burst=30.0)
+    radio, other = ("127.0.0.1", 14550), ("127.0.0.1", 14551)
+    flood = b"".join(_signed(256, WRONG_KEY))
+    genuine = iter(_signed(20, FLEET_KEY))
+    for _ in range(10):  # 30 refusals at once: the radio's bucket is spent
+        p.feed(flood, radio, 0.0)
+    assert p.stats.bad_signature == 30 and p.stats.source_spent == 0
+    before = _checks(v)
+    for k in range(10):
+        p.feed(flood, radio, 0.01 + 0.001 * k)  # 0.2 refusals refilled in all
+    assert _checks(v) - before == 10 and p.stats.source_spent == 10  # one check a datagram
+    # Genuine frames through the same address are still judged, ahead of the flood too.
+    g1, g2 = next(genuine), next(genuine)
+    assert _good(p.feed(g1, radio, 0.2)) == [g1]
+    assert _good(p.feed(g2 + flood, radio, 0.2)) == [g2]
+    # Another source has its own bucket, and the radio's refills with time.
+    before = _checks(v)
+    p.feed(flood, other, 0.2)
+    assert _checks(v) - before == 3
+    before = _checks(v)
+    p.feed(flood, radio, 10.0)
+    assert _checks(v) - before == 3 and _accounted(p)
+
+
+def test_buckets_are_bounded_and_a_forgotten_source_starts_full() -> None:
+    v = SignatureVerifier(FLEET_KEY)
+    p = FrameParser(datagram=True, verifier=v, max_sources=8, refused_burst=3.0, refused_per_s=0.0)
+    flood = b"".join(_signed(4, WRONG_KEY))
+    for port in range(100):  # an attacker that makes up source addresses
+        p.feed(flood, ("10.0.0.1", port), 0.0)
+    assert len(p._buckets) == 8 and p.stats.bad_signature == 300 and p.stats.source_spent == 0
+    p.feed(flood, ("10.0.0.1", 99), 1.0)  # the most recent one is kept, and spent
+    assert p.stats.source_spent == 1
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.sampled_from(_signed(4, FLEET_KEY, sysid=5) + _signed(4, WRONG_KEY) + [b"\xFD" * 7, b"x"]),
+                max_size=40), st.integers(1, 5))
+def test_refusal_budgets_account_for_every_byte(parts: list[bytes], max_refused: int) -> None:
+    v = SignatureVerifier(FLEET_KEY, replay_window_s=1e6)
+    p = FrameParser(datagram=True, verifier=v, max_refused=max_refused, refused_burst=2.0)
+    for k in range(3):
+        p.feed(b"".join(parts), "radio", float(k))
+        assert p.pending == 0 and _accounted(p)
+        assert p.stats.bad_signature + p.stats.replay <= (k + 1) * max_refused
+        assert p.stats.flood_refused <= p.stats.flood <= k + 1
