@@ -1,12 +1,15 @@
 """Hostile input at the trust boundary: parse cost per datagram, and the genuine boats under floods.
 
-    python benchmarks/attacks.py [parse] [flood] [--boats 5] [--before 3] [--during 5] [--after 3]
+    python benchmarks/attacks.py [parse] [flood] [--boats 5] [--before 3] [--during 5] [--after 3] [--only NAME]
 
 ``parse``: microseconds per 65 507-byte datagram (the largest UDP payload) for the shapes that
 cost a MAVLink parser most — random bytes, every byte a start marker (0xFD), a start marker
 with a header that passes the cheap checks (known id, longest length) every ten bytes, and
-valid frames back to back — for :class:`dialect.stream.FrameParser` in datagram mode and, as
-the named peer on the same bytes, pymavlink's own ``MAVLink.parse_buffer`` (robust parsing).
+valid frames back to back — and per datagram of 256 signed OCEANO_SAMPLEs with valid checksums
+but a key the parsers do not hold (each one a CRC and a SHA-256 to refuse), for
+:class:`dialect.stream.FrameParser` in datagram mode (with a verifier of the fleet key for the
+signed shape) and, as the named peer on the same bytes, pymavlink's own
+``MAVLink.parse_buffer`` (robust parsing; holding the fleet key for the signed shape).
 
 ``flood``: ``oceano gcs`` as its own process (no Zenoh; every published state to
 ``--states-out``), ``--boats`` genuine boats sending OCEANO_SAMPLE at 5 Hz from this process,
@@ -43,7 +46,7 @@ import numpy as np  # noqa: E402
 
 from dialect._generated import oceano as mav  # noqa: E402
 from dialect.messages import Valid, VesselSample  # noqa: E402
-from dialect.signing import KEY_LEN, create_key_file  # noqa: E402
+from dialect.signing import KEY_LEN, SignatureVerifier, create_key_file  # noqa: E402
 from dialect.stream import _MAX_LEN, Encoder, FrameParser  # noqa: E402
 from gcs.demo import free_udp_port  # noqa: E402
 
@@ -53,6 +56,9 @@ EPOCH_S = 10.0  # sample clocks start 10 s before the run (a first sample time >
 SPOOF_LEAD_S = 2.5  # a spoofed sample claims a time this far ahead of the genuine boat's
 SPOOF_OFFSET_M = 4200.0  # ... and a position this far (east) of the genuine boat's track
 FAKE_IDS = range(100, 108)
+SHAPE_KEY = bytes(range(32))  # the key the parse section's parsers hold
+WRONG_KEY = bytes(range(64, 96))  # ... and the one the signed shape is signed with
+WRONG_KEY_FRAMES = 256  # a datagram of the finding of issue 32
 
 
 def track(t_s: float, boat: int) -> tuple[float, float]:
@@ -73,7 +79,21 @@ def shapes(n: int = DATAGRAM, seed: int = 0) -> dict[str, bytes]:
         "all 0xFD": b"\xFD" * n,
         "0xFD + max-length header": (header * (n // len(header) + 1))[:n],
         "valid frames back to back": frame * (n // len(frame)),
+        SIGNED_SHAPE: wrong_key_datagram(range(1, 6)),
     }
+
+
+SIGNED_SHAPE = f"valid CRC, wrong key, {WRONG_KEY_FRAMES} frames"
+
+
+def wrong_key_datagram(sysids, t_s: float = 0.0, key: bytes = WRONG_KEY) -> bytes:
+    """``WRONG_KEY_FRAMES`` OCEANO_SAMPLEs in the names of ``sysids`` (in turn), signed with ``key``
+    and timestamped now: each passes every check but the signature."""
+    sysids = list(sysids)
+    encs = [Encoder(s, 1, signing_key=key) for s in sysids]
+    return b"".join(encs[i % len(encs)].encode(VesselSample(int((t_s + EPOCH_S) * 1000) + i, 1.0, 2.0, 0.4, 0.0,
+                                                             0.0, 0.0, 0.0, 0.0, Valid.ALL))
+                    for i in range(WRONG_KEY_FRAMES))
 
 
 def _best_us(fn, data: bytes, repeat: int) -> float:
@@ -86,35 +106,50 @@ def _best_us(fn, data: bytes, repeat: int) -> float:
 
 
 def parse_section(repeat: int = 5) -> list[dict]:
-    def ours(data: bytes) -> None:
-        FrameParser(datagram=True).feed(data)
+    def verifier(name: str) -> SignatureVerifier | None:
+        return SignatureVerifier(SHAPE_KEY) if name == SIGNED_SHAPE else None
 
-    def unbounded(data: bytes) -> None:  # the parser before the per-datagram bound
-        FrameParser(datagram=True, max_rejects=sys.maxsize, max_frames=sys.maxsize).feed(data)
+    def ours(name: str, data: bytes) -> FrameParser:
+        p = FrameParser(datagram=True, verifier=verifier(name))
+        p.feed(data)
+        return p
 
-    def pymavlink(data: bytes) -> list:
+    def unbounded(name: str, data: bytes) -> FrameParser:  # the parser without its per-datagram bounds
+        p = FrameParser(datagram=True, verifier=verifier(name), max_rejects=sys.maxsize, max_frames=sys.maxsize,
+                        max_refused=sys.maxsize)
+        p.feed(data)
+        return p
+
+    def pymavlink(name: str, data: bytes) -> list:
         m = mav.MAVLink(None)
         m.robust_parsing = True  # bad data comes back as MAVLink_bad_data instead of an exception
+        if name == SIGNED_SHAPE:
+            m.signing.secret_key = SHAPE_KEY
         return m.parse_buffer(data) or []
 
     rows = []
     for name, data in shapes().items():
-        p = FrameParser(datagram=True)
-        events = p.feed(data)
-        peer_frames = sum(m.get_type() != "BAD_DATA" for m in pymavlink(data))
-        rows.append({"shape": name, "bytes": len(data), "events": len(events), "frames": p.stats.frames,
-                     "ours_us": _best_us(ours, data, repeat), "unbounded_us": _best_us(unbounded, data, 1),
-                     "pymavlink_us": _best_us(pymavlink, data, 1), "pymavlink_frames": peer_frames})
-    print(f"parse: one {DATAGRAM}-byte datagram per shape; ours = FrameParser(datagram=True) best of {repeat}, "
+        p = ours(name, data)
+        v = p.verifier
+        peer_frames = sum(m.get_type() != "BAD_DATA" for m in pymavlink(name, data))
+        rows.append({"shape": name, "bytes": len(data), "frames": p.stats.frames,
+                     "checks": sum(v.counts.values()) if v is not None else 0,
+                     "unbounded_checks": sum(unbounded(name, data).verifier.counts.values()) if v is not None else 0,
+                     "ours_us": _best_us(lambda d: ours(name, d), data, repeat),
+                     "unbounded_us": _best_us(lambda d: unbounded(name, d), data, 1),
+                     "pymavlink_us": _best_us(lambda d: pymavlink(name, d), data, 1), "pymavlink_frames": peer_frames})
+    print(f"parse: one datagram per shape; ours = FrameParser(datagram=True) best of {repeat}, "
           f"peer = pymavlink {mav.__name__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run")
-    print("unbounded = the same parser without the per-datagram bound (max_rejects, max_frames)")
-    head = (f"{'shape':<28} {'ours us':>8} {'events':>7} {'frames':>7} {'unbounded us':>12} "
-            f"{'pymavlink us':>12} {'its frames':>10} {'peer/ours':>9}")
+    print("unbounded = the same parser without its per-datagram bounds (max_rejects, max_frames, max_refused); "
+          "checks = signature checks made (the signed shape: one key, one SHA-256 each)")
+    head = (f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'frames':>6} {'checks':>6} {'unbounded us':>12} "
+            f"{'its checks':>10} {'pymavlink us':>12} {'its frames':>10} {'peer/ours':>9}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['shape']:<28} {r['ours_us']:8.0f} {r['events']:7d} {r['frames']:7d} {r['unbounded_us']:12.0f} "
-              f"{r['pymavlink_us']:12.0f} {r['pymavlink_frames']:10d} {r['pymavlink_us'] / r['ours_us']:9.1f}")
+        print(f"{r['shape']:<32} {r['bytes']:6d} {r['ours_us']:8.0f} {r['frames']:6d} {r['checks']:6d} "
+              f"{r['unbounded_us']:12.0f} {r['unbounded_checks']:10d} {r['pymavlink_us']:12.0f} "
+              f"{r['pymavlink_frames']:10d} {r['pymavlink_us'] / r['ours_us']:9.1f}")
     return rows
 
 
@@ -169,6 +204,10 @@ FLOODS = {
     # off. Unsigned, nothing at the boundary tells them apart; a fleet that signs refuses them
     # (BadKind.UNSIGNED / BAD_SIGNATURE), so no state may ever sit at the spoofed position.
     "spoof x 1 k/s": Flood("spoof", 1_000, signed=True),
+    # "wrong key": datagrams of 256 OCEANO_SAMPLEs in the genuine boats' names, valid checksums,
+    # fresh timestamps, signed with a key the GCS does not hold (issue 32: 300-800 of them a second
+    # cost 2.3-5.5 ms each and cut the boats to 2.5-4.4 of their 5 states/s).
+    f"wrong key, {WRONG_KEY_FRAMES} frames x 800/s": Flood("wrongkey", 800, signed=True),
 }
 
 
@@ -214,6 +253,8 @@ def attack_datagrams(kind: str, *, boats: int = 5, start_s: float = 0.0, rate: f
                 for i in range(256)]
     if kind == "spoof":
         return spoof_datagrams(boats, start_s, rate, seconds)
+    if kind == "wrongkey":
+        return [wrong_key_datagram(range(1, boats + 1), start_s + i, os.urandom(KEY_LEN)) for i in range(16)]
     raise ValueError(f"attack kind {kind!r}")
 
 

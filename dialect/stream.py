@@ -133,7 +133,7 @@ class ParserStats:
     flood: int = 0
     #: FLOOD events that cut a datagram after its budget of refused frames (also in ``flood``).
     flood_refused: int = 0
-    #: Datagrams whose source had spent its refusal bucket: one refusal ended them.
+    #: Datagrams that came while their source's refusal bucket was spent (cut at a first refusal).
     source_spent: int = 0
 
     def as_dict(self) -> dict[str, int]:
