@@ -109,10 +109,9 @@ def parse_section(repeat: int = 5) -> list[dict]:
     def verifier(name: str) -> SignatureVerifier | None:
         return SignatureVerifier(SHAPE_KEY) if name == SIGNED_SHAPE else None
 
-    def ours(name: str, data: bytes) -> FrameParser:
+    def ours(name: str, data: bytes) -> tuple[FrameParser, int]:
         p = FrameParser(datagram=True, verifier=verifier(name))
-        p.feed(data)
-        return p
+        return p, len(p.feed(data))
 
     def unbounded(name: str, data: bytes) -> FrameParser:  # the parser without its per-datagram bounds
         p = FrameParser(datagram=True, verifier=verifier(name), max_rejects=sys.maxsize, max_frames=sys.maxsize,
@@ -129,10 +128,10 @@ def parse_section(repeat: int = 5) -> list[dict]:
 
     rows = []
     for name, data in shapes().items():
-        p = ours(name, data)
+        p, events = ours(name, data)
         v = p.verifier
         peer_frames = sum(m.get_type() != "BAD_DATA" for m in pymavlink(name, data))
-        rows.append({"shape": name, "bytes": len(data), "frames": p.stats.frames,
+        rows.append({"shape": name, "bytes": len(data), "events": events, "frames": p.stats.frames,
                      "checks": sum(v.counts.values()) if v is not None else 0,
                      "unbounded_checks": sum(unbounded(name, data).verifier.counts.values()) if v is not None else 0,
                      "ours_us": _best_us(lambda d: ours(name, d), data, repeat),
@@ -142,13 +141,13 @@ def parse_section(repeat: int = 5) -> list[dict]:
           f"peer = pymavlink {mav.__name__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run")
     print("unbounded = the same parser without its per-datagram bounds (max_rejects, max_frames, max_refused); "
           "checks = signature checks made (the signed shape: one key, one SHA-256 each)")
-    head = (f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'frames':>6} {'checks':>6} {'unbounded us':>12} "
+    head = (f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'events':>6} {'frames':>6} {'checks':>6} {'unbounded us':>12} "
             f"{'its checks':>10} {'pymavlink us':>12} {'its frames':>10} {'peer/ours':>9}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['shape']:<32} {r['bytes']:6d} {r['ours_us']:8.0f} {r['frames']:6d} {r['checks']:6d} "
-              f"{r['unbounded_us']:12.0f} {r['unbounded_checks']:10d} {r['pymavlink_us']:12.0f} "
+        print(f"{r['shape']:<32} {r['bytes']:6d} {r['ours_us']:8.0f} {r['events']:6d} {r['frames']:6d} "
+              f"{r['checks']:6d} {r['unbounded_us']:12.0f} {r['unbounded_checks']:10d} {r['pymavlink_us']:12.0f} "
               f"{r['pymavlink_frames']:10d} {r['pymavlink_us'] / r['ours_us']:9.1f}")
     return rows
 

@@ -149,6 +149,14 @@ class ParserStats:
         return self.unsigned + self.bad_signature + self.replay + self.future
 
 
+@dataclass(slots=True)
+class _Bucket:
+    """One source's refusals left (a token bucket) and when they were last counted (s)."""
+
+    tokens: float
+    t_s: float
+
+
 @dataclass
 class FrameParser:
     """Incremental MAVLink 1/2 frame parser for the oceano dialect (includes common.xml).
@@ -197,8 +205,7 @@ class FrameParser:
     _rejects_left: int = field(default=_UNBOUNDED, repr=False)  # of the datagram being parsed
     _frames_left: int = field(default=_UNBOUNDED, repr=False)
     _refused_left: int = field(default=_UNBOUNDED, repr=False)
-    #: source -> [tokens, time (s) they were counted]; insertion order is recency.
-    _buckets: dict = field(default_factory=dict, repr=False)
+    _buckets: dict[object, _Bucket] = field(default_factory=dict, repr=False)  # in order of recency
 
     @property
     def pending(self) -> int:
@@ -218,28 +225,28 @@ class FrameParser:
             return self._scan()
         bucket = None if source is None or now_s is None else self._bucket(source, now_s)
         refusals = self.max_refused
-        if bucket is not None and bucket[0] < 1.0:
+        if bucket is not None and bucket.tokens < 1.0:
             refusals = 1
             self.stats.source_spent += 1
         self._rejects_left, self._frames_left, self._refused_left = self.max_rejects, self.max_frames, refusals
         events = self._scan()
         events.extend(self.flush())
         if bucket is not None:
-            bucket[0] = max(0.0, bucket[0] - (refusals - self._refused_left))
+            bucket.tokens = max(0.0, bucket.tokens - (refusals - self._refused_left))
         self._rejects_left = self._frames_left = self._refused_left = _UNBOUNDED
         return events
 
-    def _bucket(self, source: object, now_s: float) -> list[float]:
+    def _bucket(self, source: object, now_s: float) -> _Bucket:
         """``source``'s bucket, refilled to ``now_s`` and moved to the recent end."""
         bucket = self._buckets.pop(source, None)
         if bucket is None:
-            bucket = [self.refused_burst, now_s]
+            bucket = _Bucket(self.refused_burst, now_s)
             if len(self._buckets) >= self.max_sources:
                 del self._buckets[next(iter(self._buckets))]
         else:
-            dt_s = max(0.0, now_s - bucket[1])  # a clock that steps back refills nothing
-            bucket[0] = min(self.refused_burst, bucket[0] + dt_s * self.refused_per_s)
-            bucket[1] = now_s
+            dt_s = max(0.0, now_s - bucket.t_s)  # a clock that steps back refills nothing
+            bucket.tokens = min(self.refused_burst, bucket.tokens + dt_s * self.refused_per_s)
+            bucket.t_s = now_s
         self._buckets[source] = bucket
         return bucket
 
