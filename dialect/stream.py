@@ -18,11 +18,11 @@ errors to the radio side.
 Frames a signature verifier refuses are bounded tighter, since each costs a CRC and a SHA-256
 per candidate key: after ``max_refused`` refusals in one datagram its rest is dropped the same
 way, unparsed and unhashed (a datagram of 256 wrong-key frames costs 3 checks, not 256). Given
-the datagram's ``source`` and the time, a per-source token bucket of failures (failed
-candidates and refusals) per second narrows both bounds to one failure per datagram for a
-source that keeps sending bad input. It never shuts a source out: every boat may reach the GCS
-through one radio, i.e. one address, so each datagram's frames are still looked at up to its
-first failure, and a good frame is never refused for where it came from. A verifier's verdict comes before the payload is decoded, so a
+the datagram's ``source`` and the time, a per-source token bucket of refusals per second
+narrows that to one refusal per datagram for a source that keeps sending refused frames. It
+never shuts a source out: every boat may reach the GCS through one radio, i.e. one address, so
+each datagram's frames are still checked up to its first refusal, and a good frame is never
+refused for where it came from. A verifier's verdict comes before the payload is decoded, so a
 refused frame costs no decode either.
 
 Byte accounting is exact: ``stats.bytes_in == stats.bytes_good + stats.bytes_discarded +
@@ -133,7 +133,7 @@ class ParserStats:
     flood: int = 0
     #: FLOOD events that cut a datagram after its budget of refused frames (also in ``flood``).
     flood_refused: int = 0
-    #: Datagrams that came while their source's bucket was spent (cut at their first failure).
+    #: Datagrams that came while their source's refusal bucket was spent (cut at a first refusal).
     source_spent: int = 0
 
     def as_dict(self) -> dict[str, int]:
@@ -151,7 +151,7 @@ class ParserStats:
 
 @dataclass(slots=True)
 class _Bucket:
-    """One source's failures left (a token bucket) and when they were last counted (s)."""
+    """One source's refusals left (a token bucket) and when they were last counted (s)."""
 
     tokens: float
     t_s: float
@@ -179,13 +179,12 @@ class FrameParser:
     max_refused : int
         Datagram mode only: after this many frames refused by the verifier in one datagram, the
         rest of it is dropped as one ``FLOOD`` event (about 10 µs a refusal).
-    failures_per_s, failure_burst : float
+    refused_per_s, refused_burst : float
         The per-source bucket (datagram mode, when ``feed`` is given a ``source`` and
-        ``now_s``): a source may have ``failure_burst`` failures (failed candidates and refused
-        frames) at once and ``failures_per_s`` a second after that; a datagram from a source
-        whose bucket is empty is cut at its first failure (``max_rejects`` and ``max_refused``
-        are 1 for it). A boat with a wrong or stale key, or a noisy radio, on a 5 Hz link stays
-        under the default rate; and one that does not still has every datagram looked at.
+        ``now_s``): a source may have ``refused_burst`` frames refused at once and
+        ``refused_per_s`` a second after that; a datagram from a source whose bucket is empty
+        is cut at its first refused frame. A boat with a wrong or stale key on a 5 Hz link
+        stays under the default rate.
     max_sources : int
         Buckets kept (the least recently heard source's is forgotten first, and starts full
         when it comes back: forgetting is lenient, never a lock-out).
@@ -196,8 +195,8 @@ class FrameParser:
     max_rejects: int = 64
     max_frames: int = 256
     max_refused: int = 3
-    failures_per_s: float = 10.0
-    failure_burst: float = 30.0
+    refused_per_s: float = 10.0
+    refused_burst: float = 30.0
     max_sources: int = 256
     stats: ParserStats = field(default_factory=ParserStats)
     _buf: bytearray = field(default_factory=bytearray, repr=False)
@@ -217,7 +216,7 @@ class FrameParser:
         """Add received bytes; return the events they complete, in stream order.
 
         ``source`` (hashable: the sender's address) and ``now_s`` (s, any monotonic clock) put
-        a datagram under its source's bucket of failures; without them only the per-datagram
+        a datagram under its source's bucket of refusals; without them only the per-datagram
         bounds apply.
         """
         self.stats.bytes_in += len(data)
@@ -225,16 +224,15 @@ class FrameParser:
         if not self.datagram:
             return self._scan()
         bucket = None if source is None or now_s is None else self._bucket(source, now_s)
-        rejects, refusals = self.max_rejects, self.max_refused
+        refusals = self.max_refused
         if bucket is not None and bucket.tokens < 1.0:
-            rejects = refusals = 1
+            refusals = 1
             self.stats.source_spent += 1
-        self._rejects_left, self._frames_left, self._refused_left = rejects, self.max_frames, refusals
+        self._rejects_left, self._frames_left, self._refused_left = self.max_rejects, self.max_frames, refusals
         events = self._scan()
         events.extend(self.flush())
         if bucket is not None:
-            failures = rejects - self._rejects_left + refusals - self._refused_left
-            bucket.tokens = max(0.0, bucket.tokens - failures)
+            bucket.tokens = max(0.0, bucket.tokens - (refusals - self._refused_left))
         self._rejects_left = self._frames_left = self._refused_left = _UNBOUNDED
         return events
 
@@ -242,12 +240,12 @@ class FrameParser:
         """``source``'s bucket, refilled to ``now_s`` and moved to the recent end."""
         bucket = self._buckets.pop(source, None)
         if bucket is None:
-            bucket = _Bucket(self.failure_burst, now_s)
+            bucket = _Bucket(self.refused_burst, now_s)
             if len(self._buckets) >= self.max_sources:
                 del self._buckets[next(iter(self._buckets))]
         else:
             dt_s = max(0.0, now_s - bucket.t_s)  # a clock that steps back refills nothing
-            bucket.tokens = min(self.failure_burst, bucket.tokens + dt_s * self.failures_per_s)
+            bucket.tokens = min(self.refused_burst, bucket.tokens + dt_s * self.refused_per_s)
             bucket.t_s = now_s
         self._buckets[source] = bucket
         return bucket
@@ -277,7 +275,7 @@ class FrameParser:
         self._discard(1)
         self._rejects_left -= 1
         if self._rejects_left <= 0 and self._buf:
-            self._flood("failed candidates: the datagram's budget is spent", events)
+            self._flood(f"{self.max_rejects} failed candidates in one datagram", events)
 
     def _flood(self, detail: str, events: list[Event]) -> None:
         """Drop the rest of the datagram unsearched, as one event."""

@@ -148,7 +148,7 @@ class GcsCore(Replanning):
     def parse(self, link: str, data: bytes, addr: object = None, now_s: float | None = None) -> list[Frame]:
         """The verified frames in ``data``; bad and refused ones are counted (the service logs
         the good ones). With the sender's ``addr`` and ``now_s`` (s), a sender that keeps
-        sending bad or refused frames is held to one failure a datagram (see :class:`FrameParser`)."""
+        sending refused frames is held to one refusal a datagram (see :class:`FrameParser`)."""
         frames = []
         for event in self.parser(link).feed(data, addr, now_s):
             if isinstance(event, Frame):

@@ -257,7 +257,7 @@ def test_a_datagram_of_wrong_key_frames_costs_a_few_checks_and_keeps_the_genuine
 
 def test_a_source_that_keeps_sending_refused_frames_gets_one_check_a_datagram_and_its_good_frames_pass() -> None:
     v = SignatureVerifier(FLEET_KEY)
-    p = FrameParser(datagram=True, verifier=v, failures_per_s=10.0, failure_burst=30.0)
+    p = FrameParser(datagram=True, verifier=v, refused_per_s=10.0, refused_burst=30.0)
     radio, other = ("127.0.0.1", 14550), ("127.0.0.1", 14551)
     flood = b"".join(_signed(256, WRONG_KEY))
     genuine = iter(_signed(20, FLEET_KEY))
@@ -283,7 +283,7 @@ def test_a_source_that_keeps_sending_refused_frames_gets_one_check_a_datagram_an
 
 def test_buckets_are_bounded_and_a_forgotten_source_starts_full() -> None:
     v = SignatureVerifier(FLEET_KEY)
-    p = FrameParser(datagram=True, verifier=v, max_sources=8, failure_burst=3.0, failures_per_s=0.0)
+    p = FrameParser(datagram=True, verifier=v, max_sources=8, refused_burst=3.0, refused_per_s=0.0)
     flood = b"".join(_signed(4, WRONG_KEY))
     for port in range(100):  # an attacker that makes up source addresses
         p.feed(flood, ("10.0.0.1", port), 0.0)
@@ -297,24 +297,9 @@ def test_buckets_are_bounded_and_a_forgotten_source_starts_full() -> None:
                 max_size=40), st.integers(1, 5))
 def test_refusal_budgets_account_for_every_byte(parts: list[bytes], max_refused: int) -> None:
     v = SignatureVerifier(FLEET_KEY, replay_window_s=1e6)
-    p = FrameParser(datagram=True, verifier=v, max_refused=max_refused, failure_burst=2.0)
+    p = FrameParser(datagram=True, verifier=v, max_refused=max_refused, refused_burst=2.0)
     for k in range(3):
         p.feed(b"".join(parts), "radio", float(k))
         assert p.pending == 0 and _accounted(p)
         assert p.stats.bad_signature + p.stats.replay <= (k + 1) * max_refused
         assert p.stats.flood_refused <= p.stats.flood <= k + 1
-
-
-def test_a_source_that_keeps_sending_garbage_is_cut_at_its_first_failed_candidate() -> None:
-    p = FrameParser(datagram=True, failures_per_s=10.0, failure_burst=30.0)
-    frame = _frames(1)[0]
-    markers = b"\xFD" * 1000  # 64 failed candidates a datagram while the source has failures left
-    p.feed(markers, "radio", 0.0)
-    assert p.stats.bad_flags == 64 and p.stats.source_spent == 0
-    p.feed(markers, "radio", 0.0)
-    assert p.stats.bad_flags == 64 + 1 and p.stats.source_spent == 1  # the bucket was spent: one
-    # A datagram that starts with a good frame still gives it, whatever the source did before.
-    assert _good(p.feed(frame + markers, "radio", 0.0)) == [frame]
-    assert p.stats.bad_flags == 64 + 2 and _accounted(p)
-    p.feed(markers, "elsewhere", 0.0)
-    assert p.stats.bad_flags == 64 + 2 + 64
