@@ -212,6 +212,11 @@ class FrameParser:
         """Bytes held while waiting for the rest of a frame."""
         return len(self._buf)
 
+    @property
+    def sources(self) -> int:
+        """Sources whose refusal bucket is kept (at most ``max_sources``)."""
+        return len(self._buckets)
+
     def feed(self, data: bytes, source: object = None, now_s: float | None = None) -> list[Event]:
         """Add received bytes; return the events they complete, in stream order.
 

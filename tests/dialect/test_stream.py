@@ -287,7 +287,7 @@ def test_buckets_are_bounded_and_a_forgotten_source_starts_full() -> None:
     flood = b"".join(_signed(4, WRONG_KEY))
     for port in range(100):  # an attacker that makes up source addresses
         p.feed(flood, ("10.0.0.1", port), 0.0)
-    assert len(p._buckets) == 8 and p.stats.bad_signature == 300 and p.stats.source_spent == 0
+    assert p.sources == 8 and p.stats.bad_signature == 300 and p.stats.source_spent == 0
     p.feed(flood, ("10.0.0.1", 99), 1.0)  # the most recent one is kept, and spent
     assert p.stats.source_spent == 1
 
