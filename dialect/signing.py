@@ -18,6 +18,22 @@ out, so a forged frame with a future timestamp cannot lock the genuine sender ou
 clock and ``max_lead_s``, a timestamp further ahead of the clock than that is refused (verdict
 ``FUTURE``) even when its signature is good, so one frame from a key holder whose clock is a year
 ahead cannot lock everyone else out for a year either.
+
+With a clock, one frame moves its stream's timestamp at most to the clock's now: a frame dated
+ahead of it (a key holder's, or a sender whose clock leads by a little) is accepted, but its
+stream then resumes at the receiver's now, so the genuine sender's next frame (dated when it was
+sent, after the receiver's now at the forgery) still goes in. A frame dated ahead is remembered
+(at most :data:`MAX_AHEAD_FRAMES` per stream) until the stream's timestamp passes it, so a
+captured frame is still a ``REPLAY`` however it was dated. A key holder that forges a frame
+every 9.5 s dated 9.9 s ahead no longer refuses 9.9 s of every 9.5 s of the genuine sender's
+frames; it costs only the frames in flight when it lands. Without a clock (a simulated run that
+gives none) the stream's timestamp is the newest accepted, as in pymavlink.
+
+Keys can be limited to message ids (``msgid_keys``: e.g. the fleet key only for the GCS's
+broadcast beacon on a boat that holds its own key), replaced while running (:meth:`rekey`,
+streams kept: a key rotation refuses no replay it refused before), and the verifier counts how
+many frames each key verified (:attr:`SignatureVerifier.accepted_by_key`), so a key rotation can
+tell when a peer has moved to the new key.
 :class:`dialect.stream.FrameParser` takes a verifier and reports what it rejects as
 ``BadKind.UNSIGNED``, ``BAD_SIGNATURE``, ``REPLAY`` or ``FUTURE``.
 """
@@ -40,6 +56,9 @@ SIGNATURE_BLOCK_LEN = 13
 #: 2015-01-01T00:00:00Z as a Unix time (s): the epoch of signing timestamps.
 SIGNING_EPOCH_UNIX_S = 1420070400
 TICKS_PER_S = 100_000  # one tick is 10 µs
+#: Frames dated ahead of the clock a stream remembers (against their replay) until its timestamp
+#: passes them; one more is refused as FUTURE. A sender whose clock leads by 0.1 s at 50 Hz needs 5.
+MAX_AHEAD_FRAMES = 128
 
 
 class SigningKeyError(DialectError, ValueError):
@@ -192,17 +211,16 @@ class SignatureVerifier:
     max_lead_s : float, optional
         With ``clock``: how far a signed timestamp may lead the clock (s) before the frame is
         refused as ``FUTURE``. None: no bound (pymavlink's behaviour).
+    msgid_keys : mapping of int to bytes or iterable of bytes, optional
+        Further keys that may sign only these message ids, from any source (a boat with its own
+        key takes the fleet key for the GCS's beacon only).
     """
 
     def __init__(self, keys: KeySpec, *, accept_unsigned: bool = False, replay_window_s: float = 60.0,
                  allow_unsigned_msgids: Iterable[int] = (), clock: Callable[[], float] | None = None,
-                 max_lead_s: float | None = None) -> None:
-        if isinstance(keys, Mapping):
-            self._keys = {k: _key_list(v) for k, v in keys.items()}
-        else:
-            self._keys = {None: _key_list(keys)}
-        if not any(self._keys.values()):
-            raise SigningKeyError("keys: no key given")
+                 max_lead_s: float | None = None,
+                 msgid_keys: Mapping[int, "bytes | Iterable[bytes]"] | None = None) -> None:
+        self.rekey(keys, msgid_keys)
         if not replay_window_s >= 0:
             raise ValueError(f"replay_window_s = {replay_window_s!r}: must be >= 0")
         self.accept_unsigned = bool(accept_unsigned)
@@ -214,7 +232,35 @@ class SignatureVerifier:
         self.lead_ticks = None if max_lead_s is None or clock is None else int(max_lead_s * TICKS_PER_S)
         self.newest = 0  # newest timestamp accepted (ticks)
         self.streams: dict[tuple[int, int, int], int] = {}  # (link_id, sysid, compid) → last timestamp
+        #: Per stream, the (timestamp, signature) of each frame accepted ahead of the clock that the
+        #: stream's timestamp has not passed: the same frame again is a replay, but a frame dated the same
+        #: tick by another sender is not (a key holder cannot claim the genuine sender's next ticks).
+        self._ahead: dict[tuple[int, int, int], set[tuple[int, bytes]]] = {}
         self.counts = {v.value: 0 for v in Verdict}
+
+    def rekey(self, keys: KeySpec, msgid_keys: Mapping[int, "bytes | Iterable[bytes]"] | None = None) -> None:
+        """Use ``keys`` (and ``msgid_keys``) from now on, as the constructor takes them.
+
+        The streams' timestamps are kept, so a frame refused as a replay before is refused after;
+        :attr:`accepted_by_key` keeps the counts of the keys still held.
+
+        Raises
+        ------
+        SigningKeyError
+            When no key is given or one is not 32 bytes (the old keys then stay).
+        """
+        if isinstance(keys, Mapping):
+            new = {k: _key_list(v) for k, v in keys.items()}
+        else:
+            new = {None: _key_list(keys)}
+        if not any(new.values()):
+            raise SigningKeyError("keys: no key given")
+        by_msgid = {int(m): _key_list(v) for m, v in (msgid_keys or {}).items()}
+        self._keys, self._msgid_keys = new, by_msgid
+        held = {k for ks in (*new.values(), *by_msgid.values()) for k in ks}
+        old = getattr(self, "accepted_by_key", {})
+        #: Frames accepted (``SIGNED``) per key held, e.g. to tell when a peer signs with a new key.
+        self.accepted_by_key: dict[bytes, int] = {k: old.get(k, 0) for k in held}
 
     def forget(self, sysid: int | None = None) -> None:
         """Forget the streams of ``sysid`` (None: all), so their next frame starts a new stream.
@@ -225,11 +271,13 @@ class SignatureVerifier:
         """
         for stream in [s for s in self.streams if sysid is None or s[1] == sysid]:
             del self.streams[stream]
+            self._ahead.pop(stream, None)
         self.newest = max(self.streams.values(), default=0)
 
-    def keys_for(self, sysid: int) -> tuple[bytes, ...]:
-        """The keys that may sign frames from ``sysid``."""
-        return self._keys.get(sysid) or self._keys.get(None, ())
+    def keys_for(self, sysid: int, msgid: int | None = None) -> tuple[bytes, ...]:
+        """The keys that may sign frames from ``sysid`` (of message ``msgid``, when given)."""
+        keys = self._keys.get(sysid) or self._keys.get(None, ())
+        return keys + self._msgid_keys.get(msgid, ()) if msgid is not None else keys
 
     def check(self, raw: bytes, sysid: int, compid: int, msgid: int, signed: bool) -> Verdict:
         """Judge one CRC-valid frame ``raw``; updates the stream's timestamp when accepted."""
@@ -244,24 +292,40 @@ class SignatureVerifier:
             return Verdict.UNSIGNED
         link_id, timestamp = signature_fields(raw)
         sig, body = raw[-6:], raw[:-6]
-        if not any(hmac.compare_digest(compute_signature(k, body), sig) for k in self.keys_for(sysid)):
+        key = next((k for k in self.keys_for(sysid, msgid) if hmac.compare_digest(compute_signature(k, body), sig)),
+                   None)
+        if key is None:
             return Verdict.BAD_SIGNATURE
         now = unix_to_ticks(self.clock()) if self.clock is not None else None
         if self.lead_ticks is not None and timestamp > now + self.lead_ticks:
             return Verdict.FUTURE
         stream = (link_id, sysid, compid)
         last = self.streams.get(stream)
+        ahead = self._ahead.get(stream)
         if last is not None:
-            if timestamp <= last:
+            if timestamp <= last or (ahead is not None and (timestamp, sig) in ahead):
                 return Verdict.REPLAY
         else:
             newest = self.newest if now is None else max(self.newest, now)
             if timestamp + self.window_ticks < newest:
                 return Verdict.REPLAY
-        self.streams[stream] = timestamp
-        self.newest = max(self.newest, timestamp)
+        # One frame moves its stream at most to the clock's now (see the module's docstring).
+        moved = timestamp if now is None else min(timestamp, now)
+        if moved < timestamp:
+            if ahead is None:
+                ahead = self._ahead[stream] = set()
+            if len(ahead) >= MAX_AHEAD_FRAMES:
+                return Verdict.FUTURE
+            ahead.add((timestamp, sig))
+        if last is None or moved > last:
+            self.streams[stream] = last = moved
+            if ahead:
+                ahead.difference_update([a for a in ahead if a[0] <= last])
+            if not ahead:
+                self._ahead.pop(stream, None)
+        self.newest = max(self.newest, moved)
+        self.accepted_by_key[key] += 1
         return Verdict.SIGNED
 
-
-__all__ = ["KEY_LEN", "SigningKeyError", "SignatureVerifier", "Verdict", "compute_signature", "create_key_file",
+__all__ = ["KEY_LEN", "MAX_AHEAD_FRAMES", "SigningKeyError", "SignatureVerifier", "Verdict", "compute_signature", "create_key_file",
            "fingerprint", "load_key", "signature_fields", "ticks_to_unix", "unix_to_ticks"]

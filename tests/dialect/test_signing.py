@@ -19,6 +19,7 @@ from dialect.signing import (
     fingerprint,
     load_key,
     signature_fields,
+    ticks_to_unix,
     unix_to_ticks,
 )
 from dialect.stream import BadFrame, BadKind, Encoder, Frame, FrameParser
@@ -240,9 +241,10 @@ def test_parser_with_verifier_never_raises_and_accounts_every_byte(plan, noise, 
     assert s.frames >= 1
 
 
-def test_verifier_refuses_a_good_signature_from_the_future_and_forgets_a_locked_stream():
+def test_verifier_refuses_a_good_signature_from_the_future_and_forgets_a_stream():
     """A key holder a year ahead of the clock is refused (FUTURE) and never advances the stream;
-    a stream that did run ahead (no bound) is let back in by ``forget``."""
+    without a bound its frame is taken but moves the stream only to the clock, so the genuine
+    sender goes on at once; ``forget`` starts a stream afresh."""
     now = [1_800_000_000.0]
     bounded = SignatureVerifier(KEY, clock=lambda: now[0], max_lead_s=5.0)
     ahead = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0] + 365 * 86400)
@@ -256,6 +258,89 @@ def test_verifier_refuses_a_good_signature_from_the_future_and_forgets_a_locked_
 
     unbounded = SignatureVerifier(KEY, clock=lambda: now[0])
     assert judge(unbounded, ahead.encode(_arm())) is Verdict.SIGNED
-    assert judge(unbounded, genuine.encode(_arm())) is Verdict.REPLAY  # locked out
+    assert judge(unbounded, genuine.encode(_arm())) is Verdict.SIGNED  # not locked out
     unbounded.forget(1)
-    assert judge(unbounded, genuine.encode(_arm())) is Verdict.SIGNED  # back in
+    assert unbounded.streams == {}
+    assert judge(unbounded, genuine.encode(_arm())) is Verdict.SIGNED
+
+
+def _judge(v: SignatureVerifier, raw: bytes) -> Verdict:
+    return v.check(raw, raw[5], raw[6], int.from_bytes(raw[7:10], "little"), True)
+
+
+def test_a_key_holder_dating_a_frame_every_9_5_s_by_9_9_s_ahead_costs_the_genuine_sender_nothing() -> None:
+    """The issue's lock-out: with max_lead_s = 10, today's verifier let one frame dated +9.9 s
+    refuse the genuine sender for 9.9 s of every 9.5 s. Now the stream moves only to the clock."""
+    now = [1_800_000_000.0]
+    v = SignatureVerifier(KEY, clock=lambda: now[0], max_lead_s=10.0)
+    genuine = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0])
+    holder = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0] + 9.9)
+    sent = taken = forged = 0
+    for k in range(1, 5 * 120 + 1):  # 120 s at 5 frames/s, each judged as it lands
+        now[0] += 0.1
+        if k % 95 == 0:  # every 9.5 s, between two genuine frames
+            forged += _judge(v, holder.encode(_arm())) is Verdict.SIGNED
+            lead_s = ticks_to_unix(v.streams[(0, 1, 1)]) - now[0]
+            assert abs(lead_s) < 1e-3  # the stream sits at the clock, not 9.9 s ahead
+        now[0] += 0.1
+        sent += 1
+        taken += _judge(v, genuine.encode(_arm())) is Verdict.SIGNED
+    assert forged == 6 and taken == sent == 600
+
+
+def test_frames_dated_ahead_are_still_replays_when_captured() -> None:
+    now = [1_800_000_000.0]
+    v = SignatureVerifier(KEY, clock=lambda: now[0], max_lead_s=10.0)
+    ahead = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0] + 3.0)  # a sender whose clock leads
+    frames = [ahead.encode(_arm()) for _ in range(3)]
+    assert [_judge(v, f) for f in frames] == [Verdict.SIGNED] * 3
+    assert [_judge(v, f) for f in frames] == [Verdict.REPLAY] * 3  # at once
+    now[0] += 5.0
+    assert _judge(v, ahead.encode(_arm())) is Verdict.SIGNED  # the stream passed them
+    assert [_judge(v, f) for f in frames] == [Verdict.REPLAY] * 3  # and later
+    assert v._ahead[(0, 1, 1)] and len(v._ahead[(0, 1, 1)]) == 1  # only the last, still ahead
+
+
+def test_a_stream_remembers_a_bounded_number_of_frames_ahead() -> None:
+    from dialect.signing import MAX_AHEAD_FRAMES
+
+    now = [1_800_000_000.0]
+    v = SignatureVerifier(KEY, clock=lambda: now[0], max_lead_s=10.0)
+    flood = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0] + 5.0)
+    verdicts = [_judge(v, flood.encode(_arm())) for _ in range(MAX_AHEAD_FRAMES + 10)]
+    assert verdicts.count(Verdict.SIGNED) == MAX_AHEAD_FRAMES and verdicts.count(Verdict.FUTURE) == 10
+    assert v.counts["future"] == 10
+    genuine = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0])
+    now[0] += 0.1
+    assert _judge(v, genuine.encode(_arm())) is Verdict.SIGNED  # the flood locked nobody out
+
+
+def test_msgid_keys_sign_only_their_messages() -> None:
+    v = SignatureVerifier(OTHER, msgid_keys={mav.MAVLINK_MSG_ID_HEARTBEAT: KEY})
+    fleet = Encoder(255, 190, signing_key=KEY, clock=_fixed_clock(SIGNING_EPOCH_UNIX_S + 50.0))
+    hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+    assert _judge(v, fleet.encode(hb)) is Verdict.SIGNED
+    assert _judge(v, fleet.encode(_arm())) is Verdict.BAD_SIGNATURE  # a command needs the own key
+    assert _judge(v, Encoder(255, 190, signing_key=OTHER).encode(_arm())) is Verdict.SIGNED
+    assert v.accepted_by_key == {KEY: 1, OTHER: 1}
+
+
+def test_rekey_keeps_the_streams_and_counts_per_key() -> None:
+    now = [1_800_000_000.0]
+    v = SignatureVerifier(KEY, clock=lambda: now[0])
+    old = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0])
+    captured = old.encode(_arm())
+    assert _judge(v, captured) is Verdict.SIGNED
+    v.rekey([OTHER, KEY])  # the overlap of a rotation: the new key and the previous one
+    assert _judge(v, captured) is Verdict.REPLAY  # still refused: the stream was kept
+    now[0] += 0.1
+    new = Encoder(1, 1, signing_key=OTHER, clock=lambda: now[0])
+    assert _judge(v, new.encode(_arm())) is Verdict.SIGNED
+    assert v.accepted_by_key == {KEY: 1, OTHER: 1}
+    v.rekey(OTHER)  # retired
+    now[0] += 0.1
+    assert _judge(v, old.encode(_arm())) is Verdict.BAD_SIGNATURE
+    assert v.accepted_by_key == {OTHER: 1}
+    with pytest.raises(SigningKeyError, match="no key"):
+        v.rekey([])
+    assert v.keys_for(1) == (OTHER,)  # a failed rekey keeps the keys
