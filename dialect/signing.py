@@ -3,7 +3,9 @@
 A signing key is a 32-byte secret shared by the GCS and its boats. On disk it is one line of
 64 lowercase hexadecimal characters (and a newline) in a file only its owner may read
 (mode 0600): :func:`create_key_file` writes one, :func:`load_key` reads one back (and refuses
-a file that group or others can read), :func:`fingerprint` names a key without revealing it.
+a file that group or others can read), :func:`fingerprint` names a key without revealing it; :func:`rotate_key_file` replaces a key and
+keeps the old one as ``FILE.prev`` for the overlap, :func:`retire_key_file` drops it, and
+:func:`load_key_pair` reads both.
 
 :class:`SignatureVerifier` classifies a CRC-valid frame exactly as the MAVLink 2 signing
 specification (and pymavlink's ``MAVLink.check_signature``) does: the 13-byte signature block
@@ -168,6 +170,61 @@ def load_key(path: str | os.PathLike, *, check_mode: bool = True) -> bytes:
         raise SigningKeyError(f"{p}: not hexadecimal; need {2 * KEY_LEN} hex characters on one line") from None
 
 
+#: What ``oceano keys rotate FILE`` names the key it replaces: ``FILE`` + this.
+PREVIOUS_SUFFIX = ".prev"
+
+
+def previous_path(path: str | os.PathLike) -> Path:
+    """Where the key that ``path``'s key replaced waits until retired: ``path`` + ``.prev``."""
+    p = Path(path)
+    return p.with_name(p.name + PREVIOUS_SUFFIX)
+
+
+def rotate_key_file(path: str | os.PathLike) -> tuple[bytes, bytes]:
+    """Replace ``path``'s key by a new random one, keeping the old as ``path.prev`` (both 0600).
+
+    ``path`` never goes missing: the old key is hard-linked as ``path.prev`` (same file, same
+    mode), then the new one replaces ``path`` atomically. Returns ``(new, old)``.
+
+    Raises
+    ------
+    SigningKeyError
+        When ``path`` is not a usable key, or a previous key still waits (retire it first: a
+        second rotation would drop a key some peer may still sign with).
+    """
+    p, prev = Path(path), previous_path(path)
+    old = load_key(p)
+    if prev.exists():
+        raise SigningKeyError(f"{p}: {prev.name} exists: retire the previous key first (oceano keys retire)")
+    tmp = p.with_name(f".{p.name}.{secrets.token_hex(4)}.tmp")
+    new = create_key_file(tmp)
+    try:
+        os.link(p, prev)
+        os.replace(tmp, p)
+    except OSError as exc:
+        raise SigningKeyError(f"{p}: cannot rotate ({exc.strerror})") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return new, old
+
+
+def retire_key_file(path: str | os.PathLike) -> bytes | None:
+    """Drop ``path.prev``, the key a rotation kept for the overlap; returns it (None: none was)."""
+    prev = previous_path(path)
+    if not prev.exists():
+        return None
+    old = load_key(prev)
+    prev.unlink()
+    return old
+
+
+def load_key_pair(path: str | os.PathLike) -> tuple[bytes, bytes | None]:
+    """``path``'s key and the previous one of a rotation not yet retired (None: no ``path.prev``)."""
+    prev = previous_path(path)
+    return load_key(path), (load_key(prev) if prev.exists() else None)
+
+
 def signature_fields(raw: bytes) -> tuple[int, int]:
     """``(link_id, timestamp)`` of a signed MAVLink 2 frame's signature block."""
     block = raw[-SIGNATURE_BLOCK_LEN:]
@@ -327,5 +384,6 @@ class SignatureVerifier:
         self.accepted_by_key[key] += 1
         return Verdict.SIGNED
 
-__all__ = ["KEY_LEN", "MAX_AHEAD_FRAMES", "SigningKeyError", "SignatureVerifier", "Verdict", "compute_signature", "create_key_file",
-           "fingerprint", "load_key", "signature_fields", "ticks_to_unix", "unix_to_ticks"]
+__all__ = ["KEY_LEN", "MAX_AHEAD_FRAMES", "PREVIOUS_SUFFIX", "SigningKeyError", "SignatureVerifier", "Verdict",
+           "compute_signature", "create_key_file", "fingerprint", "load_key", "load_key_pair", "previous_path",
+           "retire_key_file", "rotate_key_file", "signature_fields", "ticks_to_unix", "unix_to_ticks"]

@@ -81,26 +81,6 @@ def core_config(cfg: GcsConfig) -> CoreConfig:
     return cfg.core(geofence)
 
 
-def load_vessel_keys(folder: str) -> dict[int, bytes]:
-    """Per-boat keys ``<vessel id>.key`` of ``folder`` (other files are not keys of boats)."""
-    from pathlib import Path
-
-    from dialect.signing import load_key
-
-    from .config import ConfigError
-    from .vessel_id import VesselIdError, check
-
-    keys = {}
-    for f in sorted(Path(folder).glob("*.key")):
-        if not f.stem.isdigit():
-            continue  # e.g. the fleet key beside the boats'
-        try:
-            keys[check(int(f.stem))] = load_key(f)
-        except VesselIdError as exc:
-            raise ConfigError(f"signing_key_dir {folder}: {f.name}: {exc}") from None
-    return keys
-
-
 class GcsService:
     """Run with ``await service.run(stop_event)``; ``bus`` is a :class:`gcs.bus.FleetBus` or None."""
 
@@ -111,14 +91,12 @@ class GcsService:
         #: This GCS's role among others on the mesh (a :class:`gcs.mesh_role.MeshShell`), or None.
         self.mesh = mesh
         self.time_scale = time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
-        key = None
-        if config.signing_key:
-            from dialect.signing import load_key
+        from .keyfiles import load_key_set
 
-            key = load_key(config.signing_key)
-        vessel_keys = load_vessel_keys(config.signing_key_dir) if config.signing_key_dir else {}
+        ks = load_key_set(config.signing_key, config.signing_key_dir)  # FILE.prev too, mid-rotation
         # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
-        self.core = GcsCore(core_config(config), signing_key=key, vessel_keys=vessel_keys, wall=wall)
+        self.core = GcsCore(core_config(config), signing_key=ks.fleet, vessel_keys=ks.vessels, wall=wall)
+        self.core.rekey(ks.fleet, ks.vessels, ks.previous_fleet, ks.previous_vessels)
         self.bus = bus
         if mesh is not None:
             self.core.transmitter.fenced = mesh.role.fenced  # the transmit gate is the role's

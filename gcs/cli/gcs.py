@@ -266,6 +266,9 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
             t0 = time.monotonic()
             service = GcsService(cfg, bus=bus, clock=lambda: t0 + (time.monotonic() - t0) * time_scale,
                                  time_scale=time_scale, mesh=_mesh(cfg, bus))
+            if cfg.signing_key or cfg.signing_key_dir:  # SIGHUP: read the key files again (oceano keys rotate)
+                with contextlib.suppress(NotImplementedError, AttributeError):
+                    loop.add_signal_handler(signal.SIGHUP, _reload_keys, service, cfg)
             await service.run(stop)
     except GcsError as exc:
         print(f"oceano gcs: {exc}", file=sys.stderr)
@@ -274,3 +277,15 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
         with open(summary_out, "w") as f:
             json.dump(service.summary(), f, indent=2, default=str)
     return 0
+
+
+def _reload_keys(service, cfg) -> None:
+    """SIGHUP: the key files again, into the running core; a file that cannot be used changes nothing."""
+    from gcs.errors import GcsError
+    from gcs.keyfiles import reload_keys
+
+    log = logging.getLogger("oceano.gcs")
+    try:
+        log.warning(reload_keys(service.core, cfg.signing_key, cfg.signing_key_dir))
+    except GcsError as exc:
+        log.error("signing keys not reloaded: %s", exc)

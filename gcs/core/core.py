@@ -105,12 +105,20 @@ class GcsCore(Replanning):
     def add_link(self, name: str, datagram: bool = True, network: int = 0, accept_unsigned: bool = False) -> None:
         """A MAVLink link; its system ids are those of ``network`` (see :mod:`gcs.vessel_id`).
 
-        When the GCS holds keys, the link's frames must be signed by the fleet key or the
-        sending vessel's own key; ``accept_unsigned`` also takes unsigned frames (stock boats
+        When the GCS holds keys, the link's frames must be signed by the sending vessel's own
+        key (the fleet key only for a vessel without one); ``accept_unsigned`` also takes unsigned frames (stock boats
         without signing), but never from a vessel that has signed before.
         """
         self._parsers[name] = FrameParser(datagram=datagram, verifier=self.keys.verifier(network, accept_unsigned))
         self._link_network[name] = network
+
+    def rekey(self, signing_key: bytes | None, vessel_keys: Mapping[int, bytes] | None = None,
+              previous_key: bytes | None = None, previous_vessel_keys: Mapping[int, bytes] | None = None) -> None:
+        """Hold new keys while running (a reload after ``oceano keys rotate`` or ``retire``): see
+        :meth:`FleetKeys.rekey`, which raises ConfigError when signing would turn on or off."""
+        self.keys.rekey(signing_key, vessel_keys, previous_key, previous_vessel_keys,
+                        [(self._link_network[name], p.verifier) for name, p in self._parsers.items()],
+                        [ch.encoder for ch in self.channels.values()])
 
     def verifying(self, link: str) -> bool:
         """Whether ``link``'s frames are checked against keys."""
@@ -614,6 +622,7 @@ class GcsCore(Replanning):
         self.stats["duplicate_frames"] = self.registry.duplicate_frames
         return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,
                 "stats": dict(self.stats), "refused": dict(self.refused), "links": parsers,
+                "keys": self.keys.summary([p.verifier for p in self._parsers.values()]),
                 "lost_after_s": self.registry.lost_after_s}
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict:

@@ -95,6 +95,30 @@ def test_keys_cli_create_and_show(tmp_path, capsys) -> None:
     assert fingerprint(key) in out and key.hex() not in out
 
 
+def test_keys_cli_rotate_keeps_the_previous_key_owner_only_until_retired(tmp_path, capsys) -> None:
+    from gcs.cli import main
+
+    path = tmp_path / "fleet.key"
+    assert main(["keys", "create", str(path)]) == 0
+    old = load_key(path)
+    assert main(["keys", "rotate", str(path)]) == 0
+    new, prev = load_key(path), load_key(tmp_path / "fleet.key.prev")
+    assert new != old and prev == old
+    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in tmp_path.iterdir()} == {"fleet.key": 0o600,
+                                                                                    "fleet.key.prev": 0o600}
+    capsys.readouterr()
+    assert main(["keys", "rotate", str(path)]) == 1  # a second rotation would drop a key still in use
+    assert "retire the previous key first" in capsys.readouterr().err and load_key(path) == new
+    assert main(["keys", "show", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert fingerprint(new) in out and fingerprint(old) in out and old.hex() not in out and new.hex() not in out
+    assert main(["keys", "retire", str(path)]) == 0
+    assert [p.name for p in tmp_path.iterdir()] == ["fleet.key"] and load_key(path) == new
+    assert main(["keys", "retire", str(path)]) == 0
+    assert "no previous key" in capsys.readouterr().out
+    assert main(["keys", "rotate", str(tmp_path / "missing.key")]) == 1
+
+
 # --------------------------------------------------------------------- the signing itself
 def test_encoder_signature_matches_the_spec_and_pymavlink() -> None:
     t = SIGNING_EPOCH_UNIX_S + 1000.0
