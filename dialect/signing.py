@@ -34,8 +34,9 @@ gives none) the stream's timestamp is the newest accepted, as in pymavlink.
 Keys can be limited to message ids (``msgid_keys``: e.g. the fleet key only for the GCS's
 broadcast beacon on a boat that holds its own key), replaced while running (:meth:`rekey`,
 streams kept: a key rotation refuses no replay it refused before), and the verifier counts how
-many frames each key verified (:attr:`SignatureVerifier.accepted_by_key`), so a key rotation can
-tell when a peer has moved to the new key.
+many frames each key verified (:attr:`SignatureVerifier.accepted_by_key`) and which key signed
+each source's latest frame (:attr:`SignatureVerifier.key_of`), so a key rotation can tell when
+a peer has moved to the new key.
 :class:`dialect.stream.FrameParser` takes a verifier and reports what it rejects as
 ``BadKind.UNSIGNED``, ``BAD_SIGNATURE``, ``REPLAY`` or ``FUTURE``.
 """
@@ -318,6 +319,8 @@ class SignatureVerifier:
         old = getattr(self, "accepted_by_key", {})
         #: Frames accepted (``SIGNED``) per key held, e.g. to tell when a peer signs with a new key.
         self.accepted_by_key: dict[bytes, int] = {k: old.get(k, 0) for k in held}
+        #: The key that verified each source system's latest accepted frame (at most 256 entries).
+        self.key_of: dict[int, bytes] = {s: k for s, k in getattr(self, "key_of", {}).items() if k in held}
 
     def forget(self, sysid: int | None = None) -> None:
         """Forget the streams of ``sysid`` (None: all), so their next frame starts a new stream.
@@ -382,6 +385,7 @@ class SignatureVerifier:
                 self._ahead.pop(stream, None)
         self.newest = max(self.newest, moved)
         self.accepted_by_key[key] += 1
+        self.key_of[sysid] = key
         return Verdict.SIGNED
 
 __all__ = ["KEY_LEN", "MAX_AHEAD_FRAMES", "PREVIOUS_SUFFIX", "SigningKeyError", "SignatureVerifier", "Verdict",

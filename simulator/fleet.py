@@ -58,7 +58,8 @@ class SimFleet:
         The fleet's 32-byte MAVLink 2 signing key: every boat then accepts only frames signed
         with it (or with its own key from ``boat_keys``).
     boat_keys : mapping of int to bytes, optional
-        Per-boat keys by system id; a boat with one requires its own key or the fleet's.
+        Per-boat keys by system id; a boat with one requires its own key, and takes the fleet
+        key only for the GCS's broadcasts (``simulator.vehicle.core.BROADCAST_MSGIDS``).
     sign_telemetry : bool
         Boats with a key sign what they send (with their own key if they have one).
     signing_clock : callable, optional
@@ -108,11 +109,14 @@ class SimFleet:
         boat_keys = dict(boat_keys or {})
         for i in range(n_boats):
             sysid = sysid_base + i
-            keys = [k for k in (boat_keys.get(sysid), signing_key) if k is not None]
+            own = boat_keys.get(sysid)
+            # A boat's own key signs everything to it; the fleet key then only its broadcasts.
+            keys = [own] if own is not None else [signing_key] if signing_key is not None else []
             boot_s = self.fleet.t_s + (float(switch_on_s[i]) if switch_on_s is not None else 0.0)
             core = VehicleCore(sysid, self.fleet.followers[i], origin, cfg,
                                boot_s=boot_s, datagram=datagram, signing_keys=keys or None,
                                sign_telemetry=sign_telemetry and bool(keys), signing_clock=signing_clock,
+                               broadcast_keys=[signing_key] if own is not None and signing_key is not None else (),
                                utc_at_boot_s=utc_at_boot_s)
             self.fleet.followers[i] = core.guidance  # the fleet's loop now runs through the vehicle
             core.state = self._state(i)

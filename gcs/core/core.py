@@ -117,7 +117,6 @@ class GcsCore(Replanning):
         """Hold new keys while running (a reload after ``oceano keys rotate`` or ``retire``): see
         :meth:`FleetKeys.rekey`, which raises ConfigError when signing would turn on or off."""
         self.keys.rekey(signing_key, vessel_keys, previous_key, previous_vessel_keys,
-                        [(self._link_network[name], p.verifier) for name, p in self._parsers.items()],
                         [ch.encoder for ch in self.channels.values()])
 
     def verifying(self, link: str) -> bool:
@@ -622,7 +621,7 @@ class GcsCore(Replanning):
         self.stats["duplicate_frames"] = self.registry.duplicate_frames
         return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,
                 "stats": dict(self.stats), "refused": dict(self.refused), "links": parsers,
-                "keys": self.keys.summary([p.verifier for p in self._parsers.values()]),
+                "keys": self.keys.summary(self.vessels),
                 "lost_after_s": self.registry.lost_after_s}
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict:

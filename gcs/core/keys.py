@@ -8,10 +8,13 @@ telemetry of boats without a key of their own, so neither another boat nor a hol
 key can forge a boat's samples or acknowledgements. Without a fleet key each boat holds only its
 own, so the beacon goes once per vessel, signed for it.
 
-A key rotation (``oceano keys rotate``, then a reload: :meth:`FleetKeys.update`) keeps each
-previous key beside its successor: both verify until ``oceano keys retire`` drops the previous
-one, while the GCS signs with the new key at once (the boats verify with both, see the README's
-rotation procedure). ``wall`` (Unix s) bounds how far a signed timestamp may lead and how old a
+A key rotation (``oceano keys rotate``, then a reload: :meth:`FleetKeys.rekey`) keeps each
+previous key beside its successor: both verify telemetry until ``oceano keys retire`` drops the
+previous one. The GCS reloads first and goes on signing a vessel's uplink with the previous key
+until that vessel's telemetry shows the new one (a boat reloaded after the GCS signs with the new
+key at once and verifies with both), so neither side refuses the other at any step; the beacon
+and the join window, which every boat hears, keep the previous fleet key until it is retired
+(the README's rotation procedure). ``wall`` (Unix s) bounds how far a signed timestamp may lead and how old a
 new stream may start; without it (a simulated clock) only the order within a stream is checked.
 """
 
@@ -44,8 +47,12 @@ class FleetKeys:
         """Hold these keys from now on (a reload); the core re-keys its verifiers after it."""
         self.fleet = fleet
         self.vessels = dict(vessels or {})
-        self.previous_fleet = previous_fleet if fleet is not None else None
-        self.previous_vessels = {v: k for v, k in (previous_vessels or {}).items() if v in self.vessels}
+        self.previous_fleet = previous_fleet if fleet is not None and previous_fleet != fleet else None
+        self.previous_vessels = {v: k for v, k in (previous_vessels or {}).items()
+                                 if v in self.vessels and k != self.vessels[v]}
+        self._moved: set[int] = set()  # vessels of the overlap whose telemetry showed the new key
+        if not hasattr(self, "_verifiers"):
+            self._verifiers: dict[int, list[SignatureVerifier]] = {}  # network -> its links' verifiers
 
     @property
     def any(self) -> bool:
@@ -58,12 +65,36 @@ class FleetKeys:
 
     @property
     def encoder_key(self) -> bytes | None:
-        """The key an encoder starts with (each frame then names its own, :meth:`key_for`)."""
-        return self.fleet if self.fleet is not None else next(iter(self.vessels.values()), None)
+        """The key an encoder starts with (each frame then names its own, :meth:`key_for`): the
+        beacon's, the previous fleet key until it is retired, since every boat hears it."""
+        if self.fleet is not None:
+            return self.previous_fleet or self.fleet
+        return next(iter(self.vessels.values()), None)
 
     def key_for(self, vid: int) -> bytes | None:
-        """The key that signs frames for vessel ``vid``: its own, else the fleet's."""
-        return self.vessels.get(vid, self.fleet)
+        """The key that signs frames for vessel ``vid``: its own, else the fleet's; during a
+        rotation's overlap the previous one until ``vid``'s telemetry shows the new one."""
+        own = vid in self.vessels
+        current = self.vessels[vid] if own else self.fleet
+        previous = self.previous_vessels.get(vid) if own else self.previous_fleet
+        if previous is None or current is None or self.moved(vid):
+            return current
+        return previous
+
+    def moved(self, vid: int) -> bool:
+        """Whether vessel ``vid``'s latest telemetry was signed with its current key (checked once
+        per vessel and rotation: a vessel that moved to the new key does not move back)."""
+        if vid in self._moved:
+            return True
+        current = self.vessels.get(vid, self.fleet)
+        if any(v.key_of.get(vid % STRIDE) == current for v in self._verifiers.get(vid // STRIDE, ())):
+            self._moved.add(vid)
+            return True
+        return False
+
+    def on_previous_key(self, vids: Iterable[int]) -> list[int]:
+        """Of ``vids``, those whose uplink still goes with a previous key (not retired yet, by them)."""
+        return [v for v in vids if self.key_for(v) not in (None, self.vessels.get(v, self.fleet))]
 
     def key_map(self, network: int) -> dict[int | None, tuple[bytes, ...]]:
         """``{sysid: keys}`` that may sign ``network``'s telemetry (``None``: boats without a key)."""
@@ -80,14 +111,15 @@ class FleetKeys:
         keys = self.key_map(network)
         if not any(keys.values()):
             return None
-        return SignatureVerifier(keys, accept_unsigned=accept_unsigned, clock=self.wall, max_lead_s=self.max_lead_s)
+        v = SignatureVerifier(keys, accept_unsigned=accept_unsigned, clock=self.wall, max_lead_s=self.max_lead_s)
+        self._verifiers.setdefault(network, []).append(v)
+        return v
 
     def rekey(self, fleet: bytes | None, vessels: Mapping[int, bytes] | None,
               previous_fleet: bytes | None, previous_vessels: Mapping[int, bytes] | None,
-              verifiers: Iterable[tuple[int, SignatureVerifier | None]], encoders: Iterable[Encoder]) -> None:
-        """:meth:`update`, then re-key each link's verifier (``(network, verifier)`` pairs) and encoder.
+              encoders: Iterable[Encoder] = ()) -> None:
+        """:meth:`update`, then re-key every verifier made by :meth:`verifier`, and ``encoders``.
 
-        The previous keys still verify telemetry; uplink is signed with the new ones at once.
         The verifiers keep their streams (a replay refused before is refused after), so nothing
         is dropped and nothing replayed gets in.
 
@@ -102,22 +134,23 @@ class FleetKeys:
             raise ConfigError(f"key reload: turning signing {'off' if self.any else 'on'} needs a restart; "
                               "keys unchanged")
         self.update(fleet, vessels, previous_fleet, previous_vessels)
-        for network, verifier in verifiers:
-            if verifier is not None:
+        for network, verifiers in self._verifiers.items():
+            for verifier in verifiers:
                 verifier.rekey(self.key_map(network))
         for encoder in encoders:
             encoder.signing_key = self.encoder_key
 
-    def summary(self, verifiers: Iterable[SignatureVerifier | None] = ()) -> dict:
-        """Fingerprints (never keys) of what is held, for ``status``, and ``previous_key_frames``:
-        the telemetry frames the previous keys verified (retire them once it stops growing)."""
+    def summary(self, vids: Iterable[int] = ()) -> dict:
+        """For ``status``: fingerprints (never keys) of what is held; ``previous_key_frames``, the
+        telemetry frames the previous keys verified; ``on_previous_key``, the vessels of ``vids``
+        whose uplink still goes with one (retire once it is empty)."""
         fp = lambda k: None if k is None else fingerprint(k)  # noqa: E731
         old = {self.previous_fleet, *self.previous_vessels.values()} - {None}
         return {"fleet": fp(self.fleet), "previous_fleet": fp(self.previous_fleet),
                 "vessels": {str(v): fp(k) for v, k in sorted(self.vessels.items())},
                 "previous_vessels": {str(v): fp(k) for v, k in sorted(self.previous_vessels.items())},
-                "previous_key_frames": sum(n for v in verifiers if v is not None
-                                           for k, n in v.accepted_by_key.items() if k in old)}
-
+                "previous_key_frames": sum(n for vs in self._verifiers.values() for v in vs
+                                           for k, n in v.accepted_by_key.items() if k in old),
+                "on_previous_key": self.on_previous_key(sorted(vids))}
 
 __all__ = ["FleetKeys"]

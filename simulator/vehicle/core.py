@@ -27,6 +27,14 @@ A new stream, after that or after a reboot, must start within
 ``VehicleConfig.signing_window_s`` (10 s) of the clock, so frames recorded earlier (a
 previous boot's among them) are refused from the first frame on. Without a clock the verifier
 behaves as pymavlink's: no lead bound, 60 s from the newest timestamp, nothing forgotten.
+With a clock, one frame moves a stream's timestamp at most to the clock's now (see
+:mod:`dialect.signing`), so a key holder's frames dated ahead lock nobody out in the first place.
+
+Keys that isolate: a boat with a key of its own takes the fleet key (``broadcast_keys``) only
+for what the GCS broadcasts to every boat (:data:`BROADCAST_MSGIDS`: the beacon and the join
+window), so a boat that holds the fleet key cannot command, re-plan or re-route another boat.
+:meth:`VehicleCore.rekey` swaps the keys while running (a rotation: the new key and the previous
+one verify; telemetry is signed with the new one at once, the GCS having reloaded first).
 
 Conventions (ArduPilot's where the issue is silent): mission item 0 is the home position
 and is not navigated; items from seq 1 are, and MISSION_ITEM_REACHED is sent for each of
@@ -94,6 +102,17 @@ class VehicleStats(Mapping):
         return repr(dict(self))
 
 
+#: What the GCS sends every boat alike, signed with the fleet key even to a boat with its own key:
+#: the beacon (HEARTBEAT) and the join window.
+BROADCAST_MSGIDS = frozenset({mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW})
+
+
+def _broadcast(keys) -> dict[int, tuple[bytes, ...]]:
+    """``msgid_keys`` for a verifier: ``keys`` may sign only :data:`BROADCAST_MSGIDS`."""
+    keys = tuple(keys or ())
+    return {m: keys for m in BROADCAST_MSGIDS} if keys else {}
+
+
 class VehicleCore:
     """One boat's MAVLink endpoint, sans-IO.
 
@@ -119,6 +138,9 @@ class VehicleCore:
         (GCS HEARTBEATs too, since they feed the failsafe); the others are dropped and counted
         in ``stats`` as ``rejected_unsigned``, ``rejected_bad_signature``, ``rejected_replay``
         and ``rejected_future``. Without keys everything is accepted (stock clients).
+    broadcast_keys : sequence of bytes, optional
+        Keys (the fleet key, beside ``signing_keys`` = the boat's own) that verify only
+        :data:`BROADCAST_MSGIDS`.
     sign_telemetry : bool
         Sign what the boat sends with the first of ``signing_keys``.
     signing_clock : callable, optional
@@ -140,7 +162,8 @@ class VehicleCore:
                  config: VehicleConfig | None = None, *, boot_s: float = 0.0,
                  compid: int = mav.MAV_COMP_ID_AUTOPILOT1, datagram: bool = True,
                  signing_keys: list[bytes] | tuple[bytes, ...] | None = None, sign_telemetry: bool = False,
-                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None) -> None:
+                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None,
+                 broadcast_keys: list[bytes] | tuple[bytes, ...] = ()) -> None:
         if not 1 <= sysid <= 254:
             raise SimulatorParameterError(f"sysid = {sysid!r}: need 1..254")
         keys = tuple(signing_keys or ())
@@ -162,7 +185,8 @@ class VehicleCore:
         if keys:
             window_s = cfg.signing_window_s if signing_clock is not None else 60.0
             self.verifier = SignatureVerifier(keys, clock=signing_clock, replay_window_s=window_s,
-                                              max_lead_s=cfg.signing_max_lead_s)
+                                              max_lead_s=cfg.signing_max_lead_s,
+                                              msgid_keys=_broadcast(broadcast_keys))
         self._failsafe_seen = False  # the follower's failsafe at the last look (lock-out recovery)
         self._parser = FrameParser(datagram=datagram, verifier=self.verifier)
         self.sign_telemetry = bool(sign_telemetry)
@@ -189,6 +213,24 @@ class VehicleCore:
         #: Counters: frames and bytes out, telemetry dropped, frames in, bad and refused frames in,
         #: unsupported commands, signing unlocks.
         self.stats = VehicleStats(self.tx.stats, self._counts, self.commands.stats, self._signing_counts)
+
+    def rekey(self, signing_keys: list[bytes] | tuple[bytes, ...],
+              broadcast_keys: list[bytes] | tuple[bytes, ...] = ()) -> None:
+        """New keys while running (``oceano sim`` on SIGHUP): the first of ``signing_keys`` signs
+        the telemetry from now on; all of them (a rotation's new and previous key) verify.
+
+        Raises
+        ------
+        SimulatorParameterError
+            When the boat was made without keys (signing cannot be turned on while running).
+        dialect.signing.SigningKeyError
+            A key that is not 32 bytes, or none; the keys stay as they were.
+        """
+        if self.verifier is None:
+            raise SimulatorParameterError(f"sysid {self.sysid}: rekey: this boat was started without keys")
+        self.verifier.rekey(tuple(signing_keys), _broadcast(broadcast_keys))
+        if self.sign_telemetry:
+            self.tx.set_signing_key(signing_keys[0])
 
     # -- the parts' state, as the owner and the tests see it -------------------------------
     @property

@@ -195,6 +195,11 @@ class Transmitter:
         self._free_at: float | None = None
         self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0, "requests_missed": 0}
 
+    def set_signing_key(self, key: bytes) -> None:
+        """Sign from the next frame on with ``key`` (a key rotation of a transmitter that signs)."""
+        for m in (self._mav, self._scratch):
+            m.signing.secret_key = bytes(key)
+
     def queue(self, msg, *, ack: bool = False, key: object = None) -> None:
         """Queue ``msg``: as an acknowledgement (first out, never dropped) or as telemetry.
 

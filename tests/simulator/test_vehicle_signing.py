@@ -149,7 +149,12 @@ def test_per_boat_keys_and_the_fleet_key() -> None:
     for core in sim2.cores:
         for f in frames:
             core.receive(f, 0.0)
-    assert all(c.guidance.armed for c in sim2.cores)
+    one, two = sim2.cores
+    # The fleet key commands a boat without a key of its own, not one with: any boat holds it.
+    assert one.guidance.armed and not two.guidance.armed and two.stats["rejected_bad_signature"] == 2
+    hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+    two.receive(fleet.encode(hb), 0.1)  # but it still hears the fleet-key beacon
+    assert two.stats["frames_in"] == 1 and two.beacons == 1
 
 
 def test_signed_telemetry_verifies_with_the_boats_key() -> None:
@@ -226,40 +231,31 @@ def test_a_key_holder_a_year_ahead_is_refused_and_the_gcs_keeps_control() -> Non
 
 
 @pytest.mark.parametrize("max_lead_s, lead_s", [(10.0, 9.5), (None, YEAR_S)])
-def test_a_locked_out_gcs_gets_back_in_when_the_failsafe_fires(max_lead_s, lead_s) -> None:
-    # Within the bound (or with no bound) a key holder's frame is taken and the genuine stream
-    # is locked until the clock passes it; the GCS-loss failsafe (5 s) lets the GCS back in.
+def test_a_key_holders_frame_dated_ahead_locks_the_gcs_out_of_nothing(max_lead_s, lead_s) -> None:
+    # Within the bound (or with no bound) a key holder's frame is taken, but it moves the stream
+    # only to the boat's clock: the genuine GCS's very next frames go in (they locked it out for
+    # the whole lead, until the failsafe forgot the stream, before).
     cfg = replace(CFG, signing_max_lead_s=max_lead_s)
     b = Boat(cfg, signing_key=FLEET, utc_at_boot_s=EPOCH)
     gcs = _signer(lambda: EPOCH + b.t)
     _beat(b, gcs, 2)
-    recorded = gcs.encode(_arm(True))  # a genuine frame an eavesdropper keeps, never delivered
+    recorded = gcs.encode(_arm(False))  # a genuine frame an eavesdropper keeps, never delivered
     b.feed([_signer(lambda: EPOCH + b.t, lead_s=lead_s).encode(HB)])
-    locked_at = b.t
     st = b.core.stats
-    refused = 0
-    while not b.core.follower.failsafe:
+    taken = st["frames_in"]
+    for _ in range(8):  # past the failsafe's 5 s: it must not fire
+        b.run(0.5)
         b.feed([gcs.encode(HB)])
-        b.feed([gcs.encode(_arm(True))])
-        refused += 2
-        b.run(1.0)
-    assert st["rejected_replay"] == refused and not b.core.guidance.armed
-    assert st["signing_unlocks"] == 1
-    assert b.t - locked_at == pytest.approx(6.0)  # the failsafe's 5 s, seen on the next 1 s beat
-    _beat(b, gcs, 1)
-    assert not b.core.follower.failsafe
+        b.run(0.5)
+    assert st["frames_in"] == taken + 8 and st["rejected_replay"] == 0
+    assert not b.core.follower.failsafe and st["signing_unlocks"] == 0
     b.feed([gcs.encode(_set_mode(RoverMode.GUIDED))])
     b.run(0.5)
     assert b.core.guidance.mode is RoverMode.GUIDED
     assert _acks(b, mav.MAV_CMD_DO_SET_MODE) == [mav.MAV_RESULT_ACCEPTED]
-    # The new stream is the GCS's again: what was recorded before the lock-out stays refused.
-    b.feed([recorded])
+    b.feed([recorded])  # older than what the stream has taken since: still a replay
     b.run(0.2)
-    assert not b.core.guidance.armed and st["rejected_replay"] == refused + 1
-    parser = FrameParser(datagram=True)
-    texts = [e.message.text for raw in b.out for e in parser.feed(raw)
-             if isinstance(e, Frame) and e.msgid == mav.MAVLINK_MSG_ID_STATUSTEXT]
-    assert "signing: unlocked sysid 255" in texts
+    assert st["rejected_replay"] == 1
 
 
 def test_a_quiet_gcs_is_not_forgotten_by_the_failsafe() -> None:
