@@ -22,8 +22,11 @@ Signing (MAVLink 2): ``--signing-key FILE`` (made with ``oceano keys create FILE
 boat accept only frames signed with that fleet key and with a fresh timestamp; unsigned,
 wrongly signed and replayed frames are dropped and counted (``rejected_unsigned``,
 ``rejected_bad_signature``, ``rejected_replay`` in the exit summary). ``--signing-key-dir DIR``
-gives boat ``N`` its own key from ``DIR/N.key`` (accepted beside the fleet key when both are
-given; a boat without a file there keeps the fleet key). ``--sign-telemetry`` signs what the
+gives boat ``N`` its own key from ``DIR/N.key``: with both given, the fleet key then verifies only
+the GCS's broadcasts (beacon, join window) to that boat; a boat without a file there keeps the
+fleet key. While a rotation lasts (``oceano keys rotate FILE`` left ``FILE.prev``) the previous
+key verifies too; SIGHUP reads the files again (the new key signs at once; after ``oceano keys
+retire FILE`` the old one is refused): send it to the GCS first, then to the boats. ``--sign-telemetry`` signs what the
 boats send too (the GCS accepts unsigned telemetry by default). Without a key the boats accept
 everything, as stock clients (MAVSDK, QGC without signing) expect. Timestamps are judged against
 the wall clock's UTC: ``--signing-max-lead S`` (default 10; ``none``: no bound) refuses a signed
@@ -117,13 +120,15 @@ def _origin(text: str):
 
 
 def _keys(args: argparse.Namespace):
-    """The fleet key and the per-boat keys the options name (raises ValueError subclasses)."""
+    """The fleet key and the per-boat keys the options name, each as ``(current, previous)`` with
+    the previous key of a rotation not yet retired (``FILE.prev``) or None (raises ValueError
+    subclasses)."""
     from pathlib import Path
 
-    from dialect.signing import load_key
+    from dialect.signing import load_key_pair
 
-    fleet = load_key(args.signing_key) if args.signing_key else None
-    boats: dict[int, bytes] = {}
+    fleet = load_key_pair(args.signing_key) if args.signing_key else None
+    boats: dict[int, tuple[bytes, bytes | None]] = {}
     if args.signing_key_dir:
         d = Path(args.signing_key_dir)
         if not d.is_dir():
@@ -131,7 +136,7 @@ def _keys(args: argparse.Namespace):
         for k in range(args.boats):
             f = d / f"{args.sysid_base + k}.key"
             if f.exists():
-                boats[args.sysid_base + k] = load_key(f)
+                boats[args.sysid_base + k] = load_key_pair(f)
         if not boats and fleet is None:
             raise ValueError(f"--signing-key-dir {d}: no <sysid>.key file for boats "
                              f"{args.sysid_base}..{args.sysid_base + args.boats - 1}")
@@ -140,8 +145,24 @@ def _keys(args: argparse.Namespace):
     return fleet, boats
 
 
+def _rekey(sim, args: argparse.Namespace) -> str:
+    """Read the key files again into every boat (start-up and SIGHUP): a boat's own key (else the
+    fleet's) and its previous one verify and the current one signs; beside an own key the fleet
+    key verifies only the broadcasts. Returns a line for stderr; raises ValueError subclasses."""
+    fleet, boats = _keys(args)
+    pair = lambda kp: [k for k in kp if k is not None] if kp else []  # noqa: E731
+    for core in sim.cores:
+        own = boats.get(core.sysid)
+        keys, broadcast = (pair(own), pair(fleet)) if own else (pair(fleet), [])
+        if keys and core.verifier is not None:
+            core.rekey(keys, broadcast)
+    overlap = sum(kp[1] is not None for kp in (fleet, *boats.values()) if kp)
+    return f"oceano sim: signing keys loaded: {len(boats)} boat key(s), {overlap} previous key(s) still verify"
+
+
 def run(args: argparse.Namespace) -> int:
     import asyncio
+    import contextlib
     import json
     import signal
     import sys
@@ -169,13 +190,16 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--gcs-timeout {args.gcs_timeout!r}: must be > 0")
         # Clients time out in wall seconds; the boat's mission re-requests are simulated
         # seconds, so they are stretched by the speed factor to stay at 1.5 wall seconds.
-        fleet_key, boat_keys = _keys(args)
+        fleet_pair, boat_pairs = _keys(args)
+        fleet_key, boat_keys = fleet_pair and fleet_pair[0], {s: kp[0] for s, kp in boat_pairs.items()}
         config = VehicleConfig(baud=args.baud, standard_only=args.standard_only,
                                mission_item_timeout_s=1.5 * max(1.0, args.speed), **_signing_config(args))
         sim = SimFleet(args.boats, origin, mission=mission, sysid_base=args.sysid_base, seed=args.seed,
                        config=config, guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
                        datagram=not args.gcs.startswith("serial"), signing_key=fleet_key,
                        boat_keys=boat_keys, sign_telemetry=args.sign_telemetry, signing_clock=time.time)
+        if fleet_key is not None or boat_keys:
+            _rekey(sim, args)  # the previous keys of a rotation under way verify too
     except (PlannerError, SimulatorError, ValueError) as exc:
         print(f"oceano sim: {exc}", file=sys.stderr)
         return 2
@@ -188,6 +212,15 @@ def run(args: argparse.Namespace) -> int:
                 loop.add_signal_handler(sig, stop.set)
             except (NotImplementedError, RuntimeError, ValueError):
                 pass  # not the main thread, or no signals here: stop by --duration
+        if fleet_key is not None or boat_keys:
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError, AttributeError):
+                loop.add_signal_handler(signal.SIGHUP, reload)
+
+        def reload() -> None:  # SIGHUP: the key files again (oceano keys rotate / retire)
+            try:
+                print(_rekey(sim, args), file=sys.stderr, flush=True)
+            except (SimulatorError, ValueError) as exc:
+                print(f"oceano sim: signing keys not reloaded: {exc}", file=sys.stderr, flush=True)
 
         def ready(links) -> None:
             for core, (url, addr) in zip(sim.cores, links):

@@ -138,8 +138,10 @@ class GcsCore(Replanning):
         """The channel of ``network`` (made on first use)."""
         ch = self.channels.get(network)
         if ch is None:
+            # Signed on the clock the telemetry is judged by (``wall``; else the host's UTC).
             ch = self.channels[network] = Channel(network, Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID,
-                                                                   signing_key=self.keys.encoder_key))
+                                                                   signing_key=self.keys.encoder_key,
+                                                                   clock=self.keys.wall))
         return ch
 
     def parser(self, link: str) -> FrameParser:
