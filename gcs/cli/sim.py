@@ -198,8 +198,8 @@ def run(args: argparse.Namespace) -> int:
                        config=config, guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
                        datagram=not args.gcs.startswith("serial"), signing_key=fleet_key,
                        boat_keys=boat_keys, sign_telemetry=args.sign_telemetry, signing_clock=time.time)
-        if fleet_key is not None or boat_keys:
-            _rekey(sim, args)  # the previous keys of a rotation under way verify too
+        if fleet_key is not None or boat_keys:  # the previous keys of a rotation under way verify too
+            print(_rekey(sim, args), file=sys.stderr, flush=True)
     except (PlannerError, SimulatorError, ValueError) as exc:
         print(f"oceano sim: {exc}", file=sys.stderr)
         return 2
@@ -212,15 +212,15 @@ def run(args: argparse.Namespace) -> int:
                 loop.add_signal_handler(sig, stop.set)
             except (NotImplementedError, RuntimeError, ValueError):
                 pass  # not the main thread, or no signals here: stop by --duration
-        if fleet_key is not None or boat_keys:
-            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError, AttributeError):
-                loop.add_signal_handler(signal.SIGHUP, reload)
-
         def reload() -> None:  # SIGHUP: the key files again (oceano keys rotate / retire)
             try:
                 print(_rekey(sim, args), file=sys.stderr, flush=True)
             except (SimulatorError, ValueError) as exc:
                 print(f"oceano sim: signing keys not reloaded: {exc}", file=sys.stderr, flush=True)
+
+        if fleet_key is not None or boat_keys:
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError, AttributeError):
+                loop.add_signal_handler(signal.SIGHUP, reload)
 
         def ready(links) -> None:
             for core, (url, addr) in zip(sim.cores, links):

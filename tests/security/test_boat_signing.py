@@ -107,3 +107,81 @@ def test_a_key_holder_a_year_ahead_cannot_lock_the_gcs_out_of_a_sitl_boat(tmp_pa
     assert boat["rejected_replay"] == 0 and boat["rejected_unsigned"] == 0 and boat["rejected_bad_signature"] == 0
     # Every genuine frame from the one it answered on was taken, before and after the attack.
     assert gcs.frames - contact + 1 <= boat["frames_in"] <= gcs.frames
+
+
+class _Stderr:
+    """What a running process has written to its stderr pipe so far (read without blocking)."""
+
+    def __init__(self, proc) -> None:
+        import os
+
+        self.fd, self.text = proc.stderr.fileno(), ""
+        os.set_blocking(self.fd, False)
+
+    def read(self) -> str:
+        import os
+
+        try:
+            while chunk := os.read(self.fd, 65536):
+                self.text += chunk.decode(errors="replace")
+        except BlockingIOError:
+            pass
+        return self.text
+
+
+def _command_until_acked(peer: Peer, enc: Encoder, mode: RoverMode) -> bool:
+    """Send ``mode`` signed by ``enc`` until the boat acknowledges it (accepted), up to 20 s."""
+    end = time.monotonic() + 20.0
+    while time.monotonic() < end:
+        peer.send(enc.encode(_set_mode(mode)))
+        got = peer.collect(0.5, until=_mode_ack)
+        if any(_mode_ack(f) and f.message.result == mav.MAV_RESULT_ACCEPTED for f in got):
+            return True
+    return False
+
+
+@pytest.mark.timeout(120)
+def test_a_sitl_boat_with_its_own_key_refuses_the_fleet_key_and_rotates_its_key_on_sighup(tmp_path) -> None:
+    import signal
+    import subprocess
+
+    from dialect.signing import load_key
+    from tests.procs import PY, wait_until
+
+    fleet_file, boats = tmp_path / "fleet.key", tmp_path / "boats"
+    boats.mkdir()
+    fleet, old = create_key_file(fleet_file), create_key_file(boats / "1.key")
+    port = free_udp_port()
+    gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=old)
+    holder = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=fleet)  # boat 2, say
+    with sim_process("--boats", "1", "--gcs", f"udpin:127.0.0.1:{port}", "--speed", "5", "--signing-key",
+                     str(fleet_file), "--signing-key-dir", str(boats), "--duration", "3000", "--json") as proc:
+        peer, errors = Peer(port), _Stderr(proc)
+        try:
+            assert _command_until_acked(peer, gcs, RoverMode.GUIDED), "the SITL boat never took its own key"
+            peer.send(holder.encode(_set_mode(RoverMode.MANUAL)))  # the fleet key, to a boat with its own
+            holder_got = peer.collect(1.0, until=_mode_ack)
+            # Rotation: the new key and the previous one both command the boat ...
+            assert subprocess.run(PY + ["keys", "rotate", str(boats / "1.key")], capture_output=True,
+                                  timeout=60).returncode == 0
+            new = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=load_key(boats / "1.key"))
+            proc.send_signal(signal.SIGHUP)
+            wait_until(lambda: errors.read().count("signing keys loaded") >= 2, "the reload", [proc], 30)
+            assert _command_until_acked(peer, new, RoverMode.HOLD)
+            assert _command_until_acked(peer, gcs, RoverMode.GUIDED)  # the overlap
+            # ... until it is retired: then only the new one.
+            assert subprocess.run(PY + ["keys", "retire", str(boats / "1.key")], capture_output=True,
+                                  timeout=60).returncode == 0
+            proc.send_signal(signal.SIGHUP)
+            wait_until(lambda: errors.read().count("signing keys loaded") >= 3, "the second reload", [proc], 30)
+            peer.send(gcs.encode(_set_mode(RoverMode.MANUAL)))
+            old_got = peer.collect(1.0, until=_mode_ack)
+            assert _command_until_acked(peer, new, RoverMode.HOLD)
+        finally:
+            peer.close()
+            proc.terminate()
+            out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert not any(_mode_ack(f) for f in holder_got + old_got)  # neither was answered, let alone obeyed
+    (boat,) = json.loads(out.strip().splitlines()[-1])["boats"]
+    assert boat["rejected_bad_signature"] == 2 and boat["rejected_replay"] == 0

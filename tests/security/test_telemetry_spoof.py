@@ -32,9 +32,9 @@ FAKE_X_M = 4200.0
 MISSION = leg_mission((0.0, 0.0), (80.0, 0.0))
 
 
-def _forgeries() -> list[bytes]:
+def _forgeries(keys=(None, OTHER_KEY), strangers: bool = True) -> list[bytes]:
     out = []
-    for key in (None, OTHER_KEY):
+    for key in keys:
         enc = Encoder(1, 1, signing_key=key)
         lead = [dataclasses.replace(s, x_m=s.x_m + FAKE_X_M, time_boot_ms=s.time_boot_ms + 2_500_000)
                 for s in realistic_samples(5)]
@@ -43,7 +43,7 @@ def _forgeries() -> list[bytes]:
         out.append(enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                                             mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4,
                                                             mav.MAV_STATE_ACTIVE, 3)))
-    for sysid in range(10, 18):  # eight ids nobody flies
+    for sysid in range(10, 18) if strangers else ():  # eight ids nobody flies
         out.append(Encoder(sysid, 1).encode(dm.split_batches(realistic_samples(5), 5)[0]))
     return out
 
@@ -60,26 +60,27 @@ def _states(path: Path) -> list[dict]:
     return out
 
 
-def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_slot(tmp_path: Path) -> None:
+def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> tuple[list[dict], int, int, dict]:
+    """One signed SITL boat flies MISSION with a GCS (both given the key options ``keys``) while
+    the attacker sends ``forged`` all mission long; returns the states, frames sent, bytes the
+    attacker heard back, and the GCS's status at the end."""
     from gcs.bus import BusConfig, send_command
 
-    key = tmp_path / "fleet.key"
-    assert subprocess.run(PY + ["keys", "create", str(key)], capture_output=True, timeout=60).returncode == 0
     mission = tmp_path / "m.toml"
     mission.write_text(MISSION)
     port, zport = free_udp_port(), free_tcp_port()
     states = tmp_path / "states.jsonl"
     gcs = subprocess.Popen(PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
                                  f"tcp/127.0.0.1:{zport}", "--states-out", str(states), "--time-scale", "10",
-                                 "--signing-key", str(key), "--mission", f"1:{mission}"],
+                                 *keys, "--mission", f"1:{mission}"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                                 "--signing-key", str(key), "--sign-telemetry"],
+                                 *keys, "--sign-telemetry"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     attacker.bind(("127.0.0.1", 0))
     attacker.setblocking(False)
-    forged, sent, heard = _forgeries(), 0, 0
+    sent, heard = 0, 0
     status = None
     try:
         end = time.monotonic() + 90
@@ -108,7 +109,17 @@ def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait(10)
-    got = _states(states)
+    return _states(states), sent, heard, status
+
+
+def _key(path: Path) -> Path:
+    assert subprocess.run(PY + ["keys", "create", str(path)], capture_output=True, timeout=60).returncode == 0
+    return path
+
+
+def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_slot(tmp_path: Path) -> None:
+    got, sent, heard, status = _fly_under_attack(tmp_path, ["--signing-key", str(_key(tmp_path / "fleet.key"))],
+                                                 _forgeries())
     assert got and got[-1]["mission"]["finished"], "the genuine mission did not complete under attack"
     assert sent > 500
     # Not one forged sample reached the fused state, and only vessel 1 was ever published.
@@ -125,3 +136,25 @@ def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_
     # The refusals are counted, by reason, and no stranger got a slot.
     assert [v["vessel"] for v in status["vessels"]] == [1] and status["plan"]["vessels"] == 1
     assert status["refused"]["unsigned"] > 100 and status["refused"]["bad_signature"] > 10
+
+
+def test_with_per_boat_keys_the_fleet_key_forges_nothing_of_vessel_1(tmp_path: Path) -> None:
+    """The issue: with the fleet key, samples signed for vessel 1 put it 3 km off and a forged
+    PATH_ACK stopped its uplink. With boat keys, vessel 1's telemetry verifies with its key only."""
+    from dialect.signing import load_key
+
+    fleet = _key(tmp_path / "fleet.key")
+    (tmp_path / "boats").mkdir()
+    _key(tmp_path / "boats" / "1.key")
+    keys = ["--signing-key", str(fleet), "--signing-key-dir", str(tmp_path / "boats")]
+    got, sent, heard, status = _fly_under_attack(tmp_path, keys, _forgeries(keys=(load_key(fleet),),
+                                                                            strangers=False))
+    assert got and got[-1]["mission"]["finished"], "the genuine mission did not complete under attack"
+    assert sent > 150 and heard == 0
+    assert {s["vessel"] for s in got} == {1} and max(abs(s["x_m"]) for s in got) < 500
+    idx = [s["mission"]["current_index"] for s in got if "mission" in s]
+    assert idx == sorted(idx) and max(b - a for a, b in zip(idx, idx[1:])) <= 10
+    started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
+    assert all(s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"])
+    # Every fleet-signed frame in vessel 1's name was refused and counted.
+    assert status["refused"]["bad_signature"] >= sent * 0.9
