@@ -3,9 +3,9 @@
 A signing key is a 32-byte secret shared by the GCS and its boats. On disk it is one line of
 64 lowercase hexadecimal characters (and a newline) in a file only its owner may read
 (mode 0600): :func:`create_key_file` writes one, :func:`load_key` reads one back (and refuses
-a file that group or others can read), :func:`fingerprint` names a key without revealing it; :func:`rotate_key_file` replaces a key and
-keeps the old one as ``FILE.prev`` for the overlap, :func:`retire_key_file` drops it, and
-:func:`load_key_pair` reads both.
+a file that group or others can read), :func:`fingerprint` names a key without revealing it;
+:func:`rotate_key_file` replaces a key and keeps the old one as ``FILE.prev`` for the overlap,
+:func:`retire_key_file` drops it, and :func:`load_key_pair` reads both.
 
 :class:`SignatureVerifier` classifies a CRC-valid frame exactly as the MAVLink 2 signing
 specification (and pymavlink's ``MAVLink.check_signature``) does: the 13-byte signature block
