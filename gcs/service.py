@@ -97,6 +97,10 @@ class GcsService:
         # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
         self.core = GcsCore(core_config(config), signing_key=ks.fleet, vessel_keys=ks.vessels, wall=wall)
         self.core.rekey(ks.fleet, ks.vessels, ks.previous_fleet, ks.previous_vessels)
+        from .proxy.keys import proxy_signings
+
+        # The operators' own keys, checked now (ConfigError), before any link or endpoint opens.
+        self._proxy_signings = proxy_signings(config, ks.fleet, ks.vessels, wall)
         self.bus = bus
         if mesh is not None:
             self.core.transmitter.fenced = mesh.role.fenced  # the transmit gate is the role's
@@ -159,13 +163,11 @@ class GcsService:
             self.core.add_link(name, datagram=is_datagram(link), network=lc.network,
                                accept_unsigned=lc.accept_unsigned)
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
-        for out in self.config.mavlink_outs:
-            from .proxy import CoreFleet, ProxyCore, ProxySigning
+        for out, signing in zip(self.config.mavlink_outs, self._proxy_signings):
+            from .proxy import CoreFleet, ProxyCore
             from .proxy.shell import ProxyEndpoint
 
             fleet = CoreFleet(self.core, self._execute, network=out.network)
-            key = self.core.keys.encoder_key  # the fleet key: clients sign with it too (QGC, MAVProxy)
-            signing = None if key is None else ProxySigning(key, out.read_only_unsigned, self.wall)
             # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
             self._proxies.append(await ProxyEndpoint(out.url, ProxyCore(fleet, signing=signing), self.clock,
                                                      peer_clock=lambda: self.clock() / self.time_scale).open())
@@ -591,8 +593,7 @@ class GcsService:
             link.close()
         self.links.clear()
         for proxy in self._proxies:
-            proxy.close()
-        self._proxies.clear()
+            proxy.close()  # kept (closed, ticks do nothing): the exit summary shows their counters
         if self._tlog is not None:
             self._tlog.close()
         if self._states_out is not None:
@@ -609,4 +610,5 @@ class GcsService:
         return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
                 "mesh": self.mesh.role.describe() if self.mesh is not None else None,
                 "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
-                "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()}}
+                "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()},
+                "mavlink_out": [p.status() for p in self._proxies]}
