@@ -20,15 +20,17 @@ takes effect (:class:`dialect.signing.SignatureVerifier`), judged against the bo
 (``signing_clock``, or ``utc_at_boot_s`` plus simulated time). A signed timestamp more than
 ``VehicleConfig.signing_max_lead_s`` (10 s) ahead of that clock is refused and counted
 (``rejected_future``), so one frame from a key holder dated a year ahead cannot lock the
-genuine GCS's stream for a year: a lock-out lasts at most that lead. The way back in sooner:
-when the GCS-loss failsafe (``FS_GCS_TIMEOUT``) fires, the boat forgets every stream whose last
-timestamp leads its clock (``signing_unlocks``), and the GCS's next frame starts a new stream.
+genuine GCS's stream for a year. Should a stream still lead the boat's clock (the clock stepped
+back), the way back in: when the GCS-loss failsafe (``FS_GCS_TIMEOUT``) fires, the boat forgets
+every stream whose last timestamp leads its clock (``signing_unlocks``), and the GCS's next
+frame starts a new stream.
 A new stream, after that or after a reboot, must start within
 ``VehicleConfig.signing_window_s`` (10 s) of the clock, so frames recorded earlier (a
 previous boot's among them) are refused from the first frame on. Without a clock the verifier
 behaves as pymavlink's: no lead bound, 60 s from the newest timestamp, nothing forgotten.
 With a clock, one frame moves a stream's timestamp at most to the clock's now (see
-:mod:`dialect.signing`), so a key holder's frames dated ahead lock nobody out in the first place.
+:mod:`dialect.signing`), so a key holder's frames dated ahead (inside the lead bound) lock
+nobody out in the first place.
 
 Keys that isolate: a boat with a key of its own takes the fleet key (``broadcast_keys``) only
 for what the GCS broadcasts to every boat (:data:`BROADCAST_MSGIDS`: the beacon and the join

@@ -69,11 +69,11 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
     mission = tmp_path / "m.toml"
     mission.write_text(MISSION)
     port, zport = free_udp_port(), free_tcp_port()
-    states = tmp_path / "states.jsonl"
+    states, gcs_log = tmp_path / "states.jsonl", open(tmp_path / "gcs.log", "wb")
     gcs = subprocess.Popen(PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
                                  f"tcp/127.0.0.1:{zport}", "--states-out", str(states), "--time-scale", "10",
                                  *keys, "--mission", f"1:{mission}"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                           stdout=subprocess.DEVNULL, stderr=gcs_log)
     sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
                                  *keys, "--sign-telemetry"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -97,6 +97,7 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
             if got and got[-1].get("mission", {}).get("finished"):
                 break
             time.sleep(0.1)
+        assert gcs.poll() is None, f"the GCS exited: {(tmp_path / 'gcs.log').read_text()[-2000:]}"
         reply = send_command(BusConfig.client([f"tcp/127.0.0.1:{zport}"]), None, {"verb": "status"}, 10.0)
         status = reply["result"]
     finally:
@@ -109,6 +110,7 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait(10)
+        gcs_log.close()
     return _states(states), sent, heard, status
 
 
