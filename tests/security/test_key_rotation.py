@@ -87,3 +87,41 @@ def test_keys_rotated_mid_run_lose_nothing_and_the_old_keys_are_refused_after_re
         c.receive(old_gcs.encode(hb), h.t_s)
     for c in sim.cores:
         assert c.stats["rejected_bad_signature"] == noise.get(f"boat{c.sysid}_rejected_bad_signature", 0) + 1
+
+
+def test_the_gcs_reload_reads_the_rotated_files_and_a_bad_file_changes_nothing(tmp_path) -> None:
+    import os
+
+    import pytest
+
+    from dialect.signing import create_key_file, fingerprint, retire_key_file, rotate_key_file
+    from gcs.config import ConfigError
+    from gcs.keyfiles import load_key_set, reload_keys
+
+    fleet_file, boats = tmp_path / "fleet.key", tmp_path / "boats"
+    boats.mkdir()
+    fleet, own = create_key_file(fleet_file), create_key_file(boats / "1.key")
+    ks = load_key_set(str(fleet_file), str(boats))
+    core = GcsCore(CoreConfig(), signing_key=ks.fleet, vessel_keys=ks.vessels)
+    core.add_link("radio")
+    new_fleet, _ = rotate_key_file(fleet_file)
+    new_own, _ = rotate_key_file(boats / "1.key")
+    line = reload_keys(core, str(fleet_file), str(boats))
+    assert "2 previous key(s) still verify" in line and fingerprint(new_fleet) in line
+    held = core.status(0.0)["keys"]
+    assert held["fleet"] == fingerprint(new_fleet) and held["previous_fleet"] == fingerprint(fleet)
+    assert held["vessels"] == {"1": fingerprint(new_own)} and held["previous_vessels"] == {"1": fingerprint(own)}
+    assert core.parser("radio").verifier.keys_for(1) == (new_own, own)  # never the fleet key for vessel 1
+    assert core.parser("radio").verifier.keys_for(2) == (new_fleet, fleet)
+    os.chmod(fleet_file, 0o644)  # a file that cannot be used: refused, keys as they were
+    with pytest.raises(ConfigError, match="0644"):
+        reload_keys(core, str(fleet_file), str(boats))
+    os.chmod(fleet_file, 0o600)
+    assert core.parser("radio").verifier.keys_for(2) == (new_fleet, fleet)
+    with pytest.raises(ConfigError, match="restart"):
+        reload_keys(core, None, None)  # signing off needs a restart
+    retire_key_file(fleet_file)
+    retire_key_file(boats / "1.key")
+    assert "0 previous key(s)" in reload_keys(core, str(fleet_file), str(boats))
+    assert core.parser("radio").verifier.keys_for(1) == (new_own,)
+    assert core.status(0.0)["keys"]["previous_fleet"] is None
