@@ -106,8 +106,9 @@ class GcsCore(Replanning):
         """A MAVLink link; its system ids are those of ``network`` (see :mod:`gcs.vessel_id`).
 
         When the GCS holds keys, the link's frames must be signed by the sending vessel's own
-        key (the fleet key only for a vessel without one); ``accept_unsigned`` also takes unsigned frames (stock boats
-        without signing), but never from a vessel that has signed before.
+        key (the fleet key only for a vessel without one); ``accept_unsigned`` also takes
+        unsigned frames (stock boats without signing), but never from a vessel that has signed
+        before.
         """
         self._parsers[name] = FrameParser(datagram=datagram, verifier=self.keys.verifier(network, accept_unsigned))
         self._link_network[name] = network

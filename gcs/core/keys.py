@@ -14,8 +14,9 @@ previous one. The GCS reloads first and goes on signing a vessel's uplink with t
 until that vessel's telemetry shows the new one (a boat reloaded after the GCS signs with the new
 key at once and verifies with both), so neither side refuses the other at any step; the beacon
 and the join window, which every boat hears, keep the previous fleet key until it is retired
-(the README's rotation procedure). ``wall`` (Unix s) bounds how far a signed timestamp may lead and how old a
-new stream may start; without it (a simulated clock) only the order within a stream is checked.
+(the README's rotation procedure). ``wall`` (Unix s) bounds how far a signed timestamp may lead
+and how old a new stream may start, and dates what the GCS signs; without it only the order
+within a stream is checked.
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ class FleetKeys:
         return False
 
     def on_previous_key(self, vids: Iterable[int]) -> list[int]:
-        """Of ``vids``, those whose uplink still goes with a previous key (not retired yet, by them)."""
+        """Of ``vids``, those whose uplink still goes with a previous key (no new-key frame heard yet)."""
         return [v for v in vids if self.key_for(v) not in (None, self.vessels.get(v, self.fleet))]
 
     def key_map(self, network: int) -> dict[int | None, tuple[bytes, ...]]:
