@@ -72,7 +72,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--signing-key", default=None, metavar="FILE",
                         help="fleet MAVLink 2 signing key (oceano keys create): boats accept signed uplink only")
     parser.add_argument("--signing-key-dir", default=None, metavar="DIR",
-                        help="per-boat keys: boat N uses DIR/N.key (besides the fleet key, if given)")
+                        help="per-boat keys: boat N uses DIR/N.key (the fleet key, if given, then only for the "
+                             "GCS's beacon and join window)")
     parser.add_argument("--sign-telemetry", action="store_true",
                         help="boats also sign their telemetry (needs a key)")
     parser.add_argument("--signing-max-lead", type=_lead_s, default=None, metavar="S",
