@@ -105,12 +105,20 @@ class GcsCore(Replanning):
     def add_link(self, name: str, datagram: bool = True, network: int = 0, accept_unsigned: bool = False) -> None:
         """A MAVLink link; its system ids are those of ``network`` (see :mod:`gcs.vessel_id`).
 
-        When the GCS holds keys, the link's frames must be signed by the fleet key or the
-        sending vessel's own key; ``accept_unsigned`` also takes unsigned frames (stock boats
-        without signing), but never from a vessel that has signed before.
+        When the GCS holds keys, the link's frames must be signed by the sending vessel's own
+        key (the fleet key only for a vessel without one); ``accept_unsigned`` also takes
+        unsigned frames (stock boats without signing), but never from a vessel that has signed
+        before.
         """
         self._parsers[name] = FrameParser(datagram=datagram, verifier=self.keys.verifier(network, accept_unsigned))
         self._link_network[name] = network
+
+    def rekey(self, signing_key: bytes | None, vessel_keys: Mapping[int, bytes] | None = None,
+              previous_key: bytes | None = None, previous_vessel_keys: Mapping[int, bytes] | None = None) -> None:
+        """Hold new keys while running (a reload after ``oceano keys rotate`` or ``retire``): see
+        :meth:`FleetKeys.rekey`, which raises ConfigError when signing would turn on or off."""
+        self.keys.rekey(signing_key, vessel_keys, previous_key, previous_vessel_keys,
+                        [ch.encoder for ch in self.channels.values()])
 
     def verifying(self, link: str) -> bool:
         """Whether ``link``'s frames are checked against keys."""
@@ -131,8 +139,10 @@ class GcsCore(Replanning):
         """The channel of ``network`` (made on first use)."""
         ch = self.channels.get(network)
         if ch is None:
+            # Signed on the clock the telemetry is judged by (``wall``; else the host's UTC).
             ch = self.channels[network] = Channel(network, Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID,
-                                                                   signing_key=self.keys.encoder_key))
+                                                                   signing_key=self.keys.encoder_key,
+                                                                   clock=self.keys.wall))
         return ch
 
     def parser(self, link: str) -> FrameParser:
@@ -615,6 +625,7 @@ class GcsCore(Replanning):
         self.stats["duplicate_frames"] = self.registry.duplicate_frames
         return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,
                 "stats": dict(self.stats), "refused": dict(self.refused), "links": parsers,
+                "keys": self.keys.summary(self.vessels),
                 "lost_after_s": self.registry.lost_after_s}
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict:
