@@ -3,8 +3,10 @@
 The server connects to the GCS's router (or any router of the mesh) like ``oceano console``,
 as the account ``--user`` (a reader's account shows the command buttons disabled; an operator's
 may hold, resume, start and assign routes, and Zenoh's access control decides), and serves the
-page and a WebSocket per browser on ``--listen`` (default ``127.0.0.1:8080``: this machine only;
-whoever reaches the page commands with this server's account). ``--mission`` draws the mission's
+page and a WebSocket per browser on ``--listen`` (default ``127.0.0.1:8080``: this machine only).
+A browser logs in first: with the random token in the URL printed at start (or the one in
+``--token-file``), or an account of ``--accounts``; requests naming another host than the listen
+address and ``--allow-host`` are refused (DNS rebinding). ``--mission`` draws the mission's
 water polygon, geofence and waypoints under the vessels (a file, or a bundled mission's name).
 ``--replay states.jsonl`` plays a GCS's recorded states instead, at ``--replay-speed`` (a
 ``.tlog``: the states the fusion makes from it again).
@@ -37,6 +39,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="how long to wait for the router at start and for query replies (default 5)")
     parser.add_argument("--command-timeout", type=float, default=5.0, metavar="S",
                         help="how long a command waits for the GCS's reply (default 5)")
+    parser.add_argument("--allow-host", action="append", default=[], metavar="NAME[:PORT]",
+                        help="a name browsers may use for this server besides the --listen address "
+                             "(repeatable; no port: the listen port)")
+    parser.add_argument("--token-file", default=None, metavar="FILE",
+                        help="the login token (mode 0600; default: a random one, printed in the URL)")
+    parser.add_argument("--accounts", default=None, metavar="FILE",
+                        help="browser logins, user:password (operator) or user:reader:password lines (mode 0600)")
+    parser.add_argument("--anonymous-read", action="store_true",
+                        help="browsers without a login may watch the fleet (never command)")
 
 
 def _listen(text: str) -> tuple[str, int]:
@@ -54,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
 
     from gcs.bus import BusError
     from gcs.errors import GcsError
+    from gcs.web.guard import allowed_hosts, read_accounts, read_token_file
     from gcs.web.run import WebOptions, serve
 
     try:
@@ -66,16 +78,21 @@ def run(args: argparse.Namespace) -> int:
 
             basemap = load_basemap(args.mission)
         bus = None if args.replay else client_config(args, connect_timeout_s=max(0.0, args.wait))
+        allowed_hosts(host, port, args.allow_host)  # a bad name is refused before anything opens
+        token = read_token_file(Path(args.token_file)) if args.token_file else None
+        accounts = read_accounts(Path(args.accounts)) if args.accounts else None
     except (ValueError, BusError, GcsError) as exc:
         print(f"oceano web: {exc}", file=sys.stderr)
         return 2
-    if host not in ("127.0.0.1", "::1", "localhost") and not args.replay:
-        print(f"oceano web: listening on {host}: whoever reaches the page commands as "
-              f"{args.user or 'this Zenoh session'}; put your own access control in front", file=sys.stderr)
+    if host not in ("127.0.0.1", "::1", "localhost"):
+        print(f"oceano web: listening on {host}: logins and the token cross the network in plain HTTP; "
+              f"put TLS in front (browsers must name an --allow-host)", file=sys.stderr)
     opts = WebOptions(fleet=args.fleet, host=host, port=port, bus=bus,
                       replay=Path(args.replay) if args.replay else None, replay_speed=args.replay_speed,
                       replay_loop=args.replay_loop, basemap=basemap, max_rate_hz=args.max_rate,
-                      query_timeout_s=max(0.1, args.wait), command_timeout_s=args.command_timeout)
+                      query_timeout_s=max(0.1, args.wait), command_timeout_s=args.command_timeout,
+                      token=token, accounts=accounts, allow_hosts=tuple(args.allow_host),
+                      anonymous_read=args.anonymous_read)
 
     async def main() -> dict:
         stop = asyncio.Event()

@@ -1,7 +1,8 @@
 """Run the web console: the server, and either a live Zenoh fleet or a replay, until stopped.
 
 :func:`serve` is what ``oceano web`` calls: it builds the feed, the server and its source on one
-asyncio loop, prints the address (``ready``), and runs until ``stop`` is set (Ctrl-C, SIGTERM).
+asyncio loop, prints the address with the login token (``ready``), and runs until ``stop`` is set
+(Ctrl-C, SIGTERM).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from gcs.bus import BusConfig
 
 from .basemap import BaseMap
 from .feed import WebFeed
+from .guard import Door, browser_host
 from .server import WebServer
 
 
@@ -34,10 +36,15 @@ class WebOptions:
     stale_after_s: float = 5.0
     query_timeout_s: float = 5.0  # the late-joiner queries' wait for replies
     command_timeout_s: float = 5.0
+    token: str | None = None  # the login token (None: a random one, printed in the URL)
+    accounts: dict[str, tuple[str, str]] | None = None  # --accounts: {user: (role, password)}
+    allow_hosts: tuple[str, ...] = ()  # --allow-host NAME[:PORT]: Host names besides the listen address
+    anonymous_read: bool = False  # browsers without a login may watch (never command)
 
 
 async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Event) -> dict:
-    """Serve until ``stop`` is set; ``ready(url)`` once listening. Returns the server's stats."""
+    """Serve until ``stop`` is set; ``ready(url)`` once listening (the URL carries the login token).
+    Returns the server's stats."""
     from .bridge import ZenohFleet
     from .replay import play, read_states, read_tlog_states
 
@@ -45,12 +52,14 @@ async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Ev
     feed = WebFeed(opts.fleet, fence=opts.basemap.fence if opts.basemap else None, stale_after_s=opts.stale_after_s)
     fleet = None
     tasks = []
+    door = Door(frozenset(), opts.token, opts.accounts, opts.anonymous_read)
+    common = dict(basemap=opts.basemap, max_rate_hz=opts.max_rate_hz, door=door, allow_hosts=opts.allow_hosts)
     if opts.replay is not None:
         reader = read_tlog_states if opts.replay.suffix == ".tlog" else read_states
         records = reader(opts.replay, opts.fleet)
-        server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="replay")
+        server = WebServer(feed, None, mode="replay", **common)
     else:
-        server = WebServer(feed, None, opts.basemap, opts.max_rate_hz, mode="live")
+        server = WebServer(feed, None, mode="live", **common)
         fleet = ZenohFleet(opts.bus, feed, server, loop, query_timeout_s=opts.query_timeout_s,
                            command_timeout_s=opts.command_timeout_s)
         server.commander = fleet.command
@@ -61,7 +70,7 @@ async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Ev
         if opts.replay is not None:
             tasks.append(asyncio.ensure_future(play(records, opts.replay_speed, feed, server.publish,
                                                     opts.replay_loop)))
-        ready(f"http://{host}:{port}/")
+        ready(f"http://{browser_host(host, port)}/?token={door.token}")
         await stop.wait()
     finally:
         for task in tasks:

@@ -17,8 +17,13 @@ at most :data:`MAX_IN_FLIGHT` unanswered per browser. Whether a command is allow
 decided here: it goes to the GCS's ``command`` queryable as this server's Zenoh account, and
 Zenoh's access control lets it through or not; the page greys the buttons when the account
 does not reach the queryable, and every command gets its reply (or the timeout) shown.
-A WebSocket opened from a page of another origin (a cross-site script) is refused, and so is
-one past :data:`MAX_CLIENTS`.
+Who may come in is :mod:`gcs.web.gate`'s (every request's Host and Origin, the login, the
+headers; policy in :mod:`gcs.web.guard`): a browser without a login gets the login form, no socket
+and no stats, unless the server lets anonymous browsers watch (``anonymous_read``: a read-only
+socket, no verbs). Sockets are bounded so that a full house never refuses a logged-in browser:
+anonymous ones are capped apart (:data:`MAX_ANONYMOUS`, :data:`MAX_ANONYMOUS_PER_ADDRESS`) and the
+oldest of them is closed to let a logged-in one in past :data:`MAX_CLIENTS`; one login holds at
+most :data:`MAX_PER_SESSION`; a socket that answers no ping is closed (:data:`HEARTBEAT_S`).
 """
 
 from __future__ import annotations
@@ -29,7 +34,6 @@ import time
 from collections import Counter
 from collections.abc import Awaitable, Callable, Iterable
 from importlib import resources
-from urllib.parse import urlsplit
 
 import orjson
 from aiohttp import WSMsgType, web
@@ -38,6 +42,8 @@ from gcs.bus.payloads import error_envelope
 
 from .basemap import BaseMap
 from .feed import Message, WebFeed, utc_text
+from .gate import MAX_BODY_BYTES, Gate
+from .guard import Door, Session, allowed_hosts
 from .outbox import Outbox
 
 #: What a browser may ask the GCS (``assign`` with ``waypoints`` drawn on the map).
@@ -48,6 +54,13 @@ MAX_INPUT_BYTES = 64 * 1024
 MAX_IN_FLIGHT = 4
 #: Most browsers at once (each costs an outbox of up to one message per vessel and kind).
 MAX_CLIENTS = 100
+#: Most browsers without a login at once (``anonymous_read``), and from one client address.
+MAX_ANONYMOUS = 50
+MAX_ANONYMOUS_PER_ADDRESS = 8
+#: Most sockets of one login (a browser's tabs).
+MAX_PER_SESSION = 8
+#: A ping every HEARTBEAT_S; a socket with no pong HEARTBEAT_S / 2 later is closed (s).
+HEARTBEAT_S = 20.0
 #: The kernel's send buffer of a browser's socket (bytes). Left to autotuning it grows to
 #: megabytes (tcp_wmem), which a slow browser would drain for minutes before it saw a newer
 #: state; kept small, the socket pushes back within a frame or two and the outbox coalesces,
@@ -62,11 +75,18 @@ Commander = Callable[[dict], Awaitable[dict]]
 class _Client:
     """One browser: its socket, outbox, wake-up and counters."""
 
-    __slots__ = ("ws", "outbox", "wake", "in_flight", "frames", "messages", "task", "sending_since")
+    __slots__ = ("ws", "outbox", "wake", "in_flight", "frames", "messages", "task", "sending_since",
+                 "address", "login", "can_command", "serial")
 
-    def __init__(self, ws: web.WebSocketResponse, outbox: Outbox) -> None:
+    def __init__(self, ws: web.WebSocketResponse, outbox: Outbox, address: str, login: str | None,
+                 can_command: bool, serial: int) -> None:
         self.ws = ws
         self.outbox = outbox
+        #: The client's IP address; its login's key (None: anonymous); whether that login may command.
+        self.address = address
+        self.login = login
+        self.can_command = can_command
+        self.serial = serial  # the order sockets were admitted in
         self.wake = asyncio.Event()
         self.in_flight = 0
         self.frames = 0
@@ -95,10 +115,15 @@ class WebServer:
         Most frames a second to one browser (its updates in between are coalesced).
     mode : str
         ``live`` or ``replay`` (shown on the page).
+    door : Door or None
+        Who may come in (None: a random token only, no anonymous browsers).
+    allow_hosts : iterable of str
+        ``NAME[:PORT]`` a request's Host may carry besides the listen address (``--allow-host``).
     """
 
     def __init__(self, feed: WebFeed, commander: Commander | None, basemap: BaseMap | None = None,
-                 max_rate_hz: float = 20.0, mode: str = "live") -> None:
+                 max_rate_hz: float = 20.0, mode: str = "live", door: Door | None = None,
+                 allow_hosts: Iterable[str] = ()) -> None:
         if not max_rate_hz > 0:
             raise ValueError(f"max_rate_hz={max_rate_hz!r}: must be > 0")
         self.feed = feed
@@ -107,8 +132,14 @@ class WebServer:
         self.period_s = 1.0 / max_rate_hz
         self.mode = mode
         self.clients: set[_Client] = set()
+        self._joining: set[_Client] = set()
+        self._serial = 0
         self.counts: Counter[str] = Counter()
-        self.app = web.Application()
+        self.door = door if door is not None else Door(frozenset())
+        self.allow_hosts = tuple(allow_hosts)
+        self.gate = Gate(self.door, self.counts, lambda: self._asset("login.html"))
+        self.app = web.Application(client_max_size=MAX_BODY_BYTES)
+        self.gate.install(self.app)
         self.app.add_routes([web.get("/", self._page), web.get("/static/{name}", self._static),
                              web.get("/ws", self._socket), web.get("/stats", self._stats),
                              web.get("/favicon.ico", self._no_icon)])
@@ -123,6 +154,8 @@ class WebServer:
         site = web.TCPSite(self._runner, host, port)
         await site.start()
         address = self._runner.addresses[0]  # the port actually bound, when 0 was asked
+        self.door.hosts = allowed_hosts(host, address[1], self.allow_hosts)
+        self.gate.bound(address[1])
         return address[0], address[1]
 
     async def stop(self) -> None:
@@ -150,7 +183,11 @@ class WebServer:
             data = self._static_cache[name] = resources.files(__package__).joinpath("static", name).read_bytes()
         return data
 
-    async def _page(self, request: web.Request) -> web.Response:
+    async def _page(self, request: web.Request) -> web.StreamResponse:
+        if "token" in request.query:
+            return self.gate.token_login(request)
+        if self.gate.principal(request) is None and not self.door.anonymous_read:
+            return self.gate.page()
         return web.Response(body=self._asset("index.html"), content_type="text/html", charset="utf-8")
 
     async def _static(self, request: web.Request) -> web.Response:
@@ -163,6 +200,9 @@ class WebServer:
         return web.Response(status=204)
 
     async def _stats(self, request: web.Request) -> web.Response:
+        if self.gate.principal(request) is None:
+            self.counts["refused_no_login"] += 1
+            raise web.HTTPUnauthorized(text="log in first (the console's token, or an account)")
         return web.json_response(self.stats())
 
     def stats(self) -> dict:
@@ -177,23 +217,59 @@ class WebServer:
                 "coalesced": self.counts["coalesced"] + sum(c.outbox.coalesced for c in clients),
                 "vessels": len(self.feed.view.vessels), "can_command": self.feed.can_command}
 
+    def _admit(self, address: str, session: Session | None, login: str | None) -> None:
+        """Room for one more socket, or an HTTP error (counted); a logged-in one may close the oldest anonymous."""
+        everyone = self.clients | self._joining  # a socket in its handshake holds its room already
+        if session is None:
+            anonymous = [c for c in everyone if c.login is None]
+            if sum(c.address == address for c in anonymous) >= MAX_ANONYMOUS_PER_ADDRESS:
+                self.counts["refused_address"] += 1
+                raise web.HTTPTooManyRequests(text=f"{MAX_ANONYMOUS_PER_ADDRESS} anonymous browsers of this "
+                                                   "address are connected already")
+            if len(anonymous) >= MAX_ANONYMOUS or len(everyone) >= MAX_CLIENTS:
+                self.counts["refused_clients"] += 1
+                raise web.HTTPServiceUnavailable(text="no room for another anonymous browser: log in")
+            return
+        if sum(c.login == login for c in everyone) >= MAX_PER_SESSION:
+            self.counts["refused_session"] += 1
+            raise web.HTTPTooManyRequests(text=f"{MAX_PER_SESSION} sockets of this login are open already")
+        if len(everyone) >= MAX_CLIENTS:
+            anonymous = [c for c in self.clients if c.login is None]
+            if not anonymous:
+                self.counts["refused_clients"] += 1
+                raise web.HTTPServiceUnavailable(text=f"{MAX_CLIENTS} logged-in browsers are connected already")
+            oldest = min(anonymous, key=lambda c: c.serial)
+            self.clients.discard(oldest)
+            asyncio.ensure_future(oldest.ws.close(message=b"room made for a logged-in browser"))
+            self.counts["evicted_anonymous"] += 1
+
     async def _socket(self, request: web.Request) -> web.StreamResponse:
-        origin = request.headers.get("Origin")
-        if origin is not None and urlsplit(origin).netloc != request.host:
-            self.counts["refused_origin"] += 1
-            raise web.HTTPForbidden(text=f"WebSocket from origin {origin!r} refused: not this server's page")
-        if len(self.clients) >= MAX_CLIENTS:
-            self.counts["refused_clients"] += 1
-            raise web.HTTPServiceUnavailable(text=f"{MAX_CLIENTS} browsers are connected already")
-        ws = web.WebSocketResponse(max_msg_size=MAX_INPUT_BYTES, heartbeat=20.0)
-        await ws.prepare(request)
+        session = self.gate.principal(request)
+        if session is None and not self.door.anonymous_read:
+            self.counts["refused_no_login"] += 1
+            raise web.HTTPUnauthorized(text="log in first (the console's token, or an account)")
+        address = request.remote or "?"
+        # A cookie's login is its session; the token sent with the request: its holder at this address.
+        sid = request.cookies.get(self.gate.cookie)
+        login = None if session is None else sid if self.door.session(sid) is session else f"{session.user}@{address}"
+        self._admit(address, session, login)
+        can_command = self.commander is not None and session is not None and session.can_command
+        ws = web.WebSocketResponse(max_msg_size=MAX_INPUT_BYTES, heartbeat=HEARTBEAT_S)
+        self._serial += 1
+        client = _Client(ws, Outbox(), address, login, can_command, self._serial)
+        self._joining.add(client)
+        try:
+            await ws.prepare(request)
+        finally:
+            self._joining.discard(client)
         sock = request.transport.get_extra_info("socket") if request.transport is not None else None
         if sock is not None:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
-        client = _Client(ws, Outbox())
         hello = {"t": "hello", "fleet": self.feed.fleet, "mode": self.mode, "server_utc": utc_text(time.time()),
                  "map": None if self.basemap is None else self.basemap.to_json(),
-                 "verbs": list(WEB_VERBS) if self.commander is not None else [],
+                 "verbs": list(WEB_VERBS) if can_command else [],
+                 "user": None if session is None else session.user,
+                 "role": "operator" if can_command else "reader",
                  "max_rate_hz": 1.0 / self.period_s}
         # Joined before the snapshot is taken (no await in between): what is published while
         # the snapshot is on its way waits in the outbox, and is newer.
@@ -211,6 +287,8 @@ class WebServer:
         except ConnectionError:
             self.counts["send_errors"] += 1
         finally:
+            if isinstance(ws.exception(), asyncio.TimeoutError):
+                self.counts["closed_no_pong"] += 1
             self.clients.discard(client)
             if client.task is not None:
                 client.task.cancel()
@@ -265,6 +343,8 @@ class WebServer:
             return self._refuse(client, "bad_id", None, "")
         if self.commander is None:
             return self._refuse(client, "replay", cid, "a replay takes no commands")
+        if not client.can_command:
+            return self._refuse(client, "read_only", cid, "this browser's login may watch, not command")
         verb = msg.get("verb")
         if verb not in WEB_VERBS:
             return self._refuse(client, "verb", cid, f"verb={str(verb)[:40]!r}: must be one of {WEB_VERBS}")

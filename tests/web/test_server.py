@@ -1,7 +1,9 @@
 """The web server over real sockets on loopback (aiohttp client): snapshot, input bounds, command replies.
 
 The GCS side is a plain coroutine here (these tests are about what the server accepts and
-answers); tests/web/test_browser.py runs the same server against a real GCS and Zenoh ACL.
+answers); tests/web/test_browser.py runs the same server against a real GCS and Zenoh ACL. The
+clients log in with the server's token (``Authorization: Bearer``); tests/web/test_door.py is
+about who may come in.
 """
 
 from __future__ import annotations
@@ -14,7 +16,11 @@ import pytest
 
 from gcs.bus.client import Received
 from gcs.web.feed import WebFeed
+from gcs.web.guard import Door
 from gcs.web.server import MAX_IN_FLIGHT, WebServer
+
+TOKEN = "t" * 32
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
 def _state(vid: int, t: float) -> Received:
@@ -24,7 +30,7 @@ def _state(vid: int, t: float) -> Received:
 
 async def _serve(commander):
     feed = WebFeed("f")
-    server = WebServer(feed, commander, max_rate_hz=50.0)
+    server = WebServer(feed, commander, max_rate_hz=50.0, door=Door(frozenset(), TOKEN))
     host, port = await server.start("127.0.0.1", 0)
     return feed, server, f"http://{host}:{port}"
 
@@ -41,14 +47,14 @@ def test_a_browser_gets_hello_and_snapshot_then_updates() -> None:
     async def main() -> None:
         feed, server, url = await _serve(None)
         server.publish(feed.handle(_state(1, 1.0), 0.0)[0])
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws") as ws:
+        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
             first = json.loads((await ws.receive(timeout=10)).data)
             assert [m["t"] for m in first] == ["hello", "access", "owners", "track", "state"]
             assert first[0]["fleet"] == "f" and first[0]["verbs"] == []
             server.publish(feed.handle(_state(1, 2.0), 0.0)[0])
             msg = await _until(ws, lambda m: m["t"] == "state")
             assert msg["d"]["t_s"] == 2.0
-            page = await (await http.get(url + "/")).text()
+            page = await (await http.get(url + "/", headers=AUTH)).text()
             assert "<svg" in page and "/static/app.js" in page
             assert (await http.get(url + "/static/../server.py")).status == 404
         await server.stop()
@@ -61,7 +67,7 @@ def test_a_socket_from_another_origin_is_refused() -> None:
         _, server, url = await _serve(None)
         async with aiohttp.ClientSession() as http:
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
-                await http.ws_connect(url + "/ws", headers={"Origin": "http://evil.example"})
+                await http.ws_connect(url + "/ws", headers={**AUTH, "Origin": "http://evil.example"})
             assert info.value.status == 403
         assert server.stats()["refused_origin"] == 1
         await server.stop()
@@ -83,7 +89,7 @@ def test_commands_are_passed_on_and_answered_and_bad_input_is_refused_and_counte
 
     async def main() -> None:
         _, server, url = await _serve(commander)
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws") as ws:
+        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
             await ws.receive(timeout=10)
             await ws.send_str(json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2, "extra": "x"}))
             reply = await _until(ws, lambda m: m["t"] == "reply")
@@ -122,10 +128,10 @@ def test_a_browser_past_the_bound_is_refused_and_counted(monkeypatch) -> None:
 
     async def main() -> None:
         _, server, url = await _serve(None)
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws") as ws:
+        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
             await ws.receive(timeout=10)
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
-                await http.ws_connect(url + "/ws")
+                await http.ws_connect(url + "/ws", headers=AUTH)
             assert info.value.status == 503
         assert server.stats()["refused_clients"] == 1
         await server.stop()
@@ -139,7 +145,7 @@ def test_a_commander_that_fails_still_answers_the_browser() -> None:
 
     async def main() -> None:
         _, server, url = await _serve(commander)
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws") as ws:
+        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
             await ws.receive(timeout=10)
             await ws.send_str(json.dumps({"t": "command", "id": 7, "verb": "status"}))
             reply = await _until(ws, lambda m: m["t"] == "reply")

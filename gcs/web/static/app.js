@@ -31,6 +31,7 @@ function handle(m) {
       S.fleet = m.fleet; S.mode = m.mode; S.map = m.map; S.verbs = m.verbs || [];
       $("fleet").textContent = "fleet " + m.fleet + (m.map ? " · " + m.map.name : "");
       $("mode").textContent = m.mode;
+      $("who").textContent = m.user ? "logged in: " + m.user : "not logged in (watching)";
       break;
     case "access":
       S.canCommand = !!m.command;
@@ -172,7 +173,7 @@ function drawMap() {
     const t = v.track, chunks = 5, n = Math.ceil(t.length / chunks);
     for (let c = 0; c < chunks && n > 1; c++) {
       const seg = t.slice(c * n, (c + 1) * n + 1);
-      if (seg.length > 1) out.push(`<polyline class="track" style="opacity:${(0.12 + 0.8 * (c + 1) / chunks).toFixed(2)}" points="${pts(seg)}"/>`);
+      if (seg.length > 1) out.push(`<polyline class="track" opacity="${(0.12 + 0.8 * (c + 1) / chunks).toFixed(2)}" points="${pts(seg)}"/>`);
     }
   }
   for (const v of S.vessels.values()) {
