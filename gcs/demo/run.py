@@ -349,10 +349,13 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
     for k in range(cfg.consoles):
         procs.start(f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"])
     if cfg.web_port is not None:  # the map console in a browser; another port if that one is taken
+        from gcs.web.guard import write_token_file
+
         web = f"127.0.0.1:{cfg.web_port if _tcp_free(cfg.web_port) else free_tcp_port()}"
+        token = write_token_file(cfg.out / "web.token")  # the console's login, readable by this user only
         procs.start("web", PY + ["web", "--connect", zenoh_ep, "--fleet", "demo", "--listen", web,
-                                 "--mission", str(bundled_mission_path())])
-        log(f"web console: http://{web}/ (open it in a browser)")
+                                 "--mission", str(bundled_mission_path()), "--token-file", str(cfg.out / "web.token")])
+        log(f"web console: http://{web}/?token={token} (open it in a browser)")
     table = None
     if cfg.table_console:
         # Its table comes through a pipe, so that the caller draws it beside the progress.

@@ -121,10 +121,10 @@ class Gate:
         return self._enter(request, session)
 
     def _enter(self, request: web.Request, session: Session) -> web.StreamResponse:
-        response = web.HTTPSeeOther("/")
-        response.set_cookie(self.cookie, self.door.open_session(session), max_age=int(self.door.session_ttl_s),
+        redirect = web.HTTPSeeOther("/")
+        redirect.set_cookie(self.cookie, self.door.open_session(session), max_age=int(self.door.session_ttl_s),
                             path="/", httponly=True, samesite="Strict", secure=request.secure)
-        return response
+        raise redirect
 
     # ------------------------------------------------------------------ login routes
     async def _login_form(self, request: web.Request) -> web.Response:
@@ -155,6 +155,6 @@ class Gate:
             self.counts["refused_csrf"] += 1
             raise web.HTTPForbidden(text="a logout must come from this server's page")
         self.door.end_session(request.cookies.get(self.cookie))
-        response = web.HTTPSeeOther("/login")
-        response.del_cookie(self.cookie, path="/")
-        return response
+        redirect = web.HTTPSeeOther("/login")
+        redirect.del_cookie(self.cookie, path="/")
+        raise redirect

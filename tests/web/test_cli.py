@@ -15,10 +15,21 @@ from gcs.demo import free_tcp_port
     (["--mission", "atlantis"], "not a bundled mission; bundled missions: limfjord"),
     (["--connect", "nonsense"], "--connect"),
     (["--user", "viewer"], "needs a password file"),
+    (["--allow-host", "console.example:http"], "--allow-host 'console.example:http': expected NAME or NAME:PORT"),
+    (["--token-file", "no-such.token"], "--token-file 'no-such.token': No such file"),
+    (["--accounts", "no-such.accounts"], "--accounts 'no-such.accounts': No such file"),
 ])
 def test_bad_options_exit_2_naming_them(args: list[str], words: str, capsys) -> None:
     assert main(["web", *args]) == 2
     assert words in capsys.readouterr().err
+
+
+def test_a_token_file_others_may_read_is_refused(tmp_path, capsys) -> None:
+    token = tmp_path / "web.token"
+    token.write_text("s" * 40 + "\n")
+    token.chmod(0o644)
+    assert main(["web", "--token-file", str(token), "--listen", "127.0.0.1:0"]) == 2
+    assert "--token-file 'web.token': mode 0644 lets others read it; chmod 600 it" in capsys.readouterr().err
 
 
 def test_a_missing_replay_file_exits_1_naming_it(tmp_path, capsys) -> None:
@@ -32,8 +43,8 @@ def test_no_router_exits_1_saying_where_it_looked(capsys) -> None:
     assert f"cannot connect to ['{endpoint}']" in capsys.readouterr().err
 
 
-def test_listening_beyond_this_machine_warns_who_may_command(tmp_path, capsys) -> None:
+def test_listening_beyond_this_machine_warns_that_logins_cross_in_plain_http(tmp_path, capsys) -> None:
     # The warning comes before anything opens; the router is not there, so it then exits 1.
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     assert main(["web", "--connect", endpoint, "--wait", "0.5", "--listen", "0.0.0.0:0"]) == 1
-    assert "whoever reaches the page commands as this Zenoh session" in capsys.readouterr().err
+    assert "logins and the token cross the network in plain HTTP; put TLS in front" in capsys.readouterr().err
