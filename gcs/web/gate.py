@@ -4,8 +4,9 @@
 refuses a request whose ``Host`` is not allowed (421) or whose ``Origin`` is not this server (403),
 for every route; every response carries a Content-Security-Policy (own scripts, styles and
 sockets only, ``frame-ancestors 'none'``), ``X-Frame-Options: DENY``, ``nosniff``,
-``Referrer-Policy: no-referrer`` (so the token of a login URL never leaves in a Referer) and
-``Cache-Control: no-store``. ``GET /?token=...`` and ``POST /login`` (the token, or a user and
+``Referrer-Policy: same-origin`` (the token of a login URL never leaves for another site in a
+Referer; ``no-referrer`` would make browsers send ``Origin: null`` with the page's own login form,
+which the CSRF check must refuse) and ``Cache-Control: no-store``. ``GET /?token=...`` and ``POST /login`` (the token, or a user and
 password; the form's ``Origin`` must be this server: a cross-site form cannot log a browser in) set
 the session cookie (HttpOnly, SameSite=Strict, named by port so two consoles on one host keep
 theirs) and redirect to the clean URL. A script may instead send the token with each request
@@ -76,7 +77,7 @@ class Gate:
         response.headers["Content-Security-Policy"] = _CSP.format(ws=ws)
         response.headers["X-Frame-Options"] = "DENY"
         response.headers["X-Content-Type-Options"] = "nosniff"
-        response.headers["Referrer-Policy"] = "no-referrer"
+        response.headers["Referrer-Policy"] = "same-origin"
         response.headers["Cache-Control"] = "no-store"
 
     # ------------------------------------------------------------------ who asks

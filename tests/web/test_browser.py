@@ -3,7 +3,9 @@
 One fleet for the module: ``oceano gcs`` (embedded router, a users file: ``operator`` may command,
 ``viewer`` only read), ``oceano sim`` with two boats on a long mission at Aalborg, and two ``oceano web``
 servers, one logged in as the operator and one as the reader. A test-side Zenoh session (the
-reader's account) records every state the GCS puts, so the page is checked against the bus.
+reader's account) records every state the GCS puts, so the page is checked against the bus. Each
+page logs in with the URL its server printed (``?token=``), as a user would; one without it is
+refused, and so is a page of another site that frames the console.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import json
 import re
 import shutil
 import threading
+from urllib.parse import urlsplit
 
 import pytest
 
@@ -23,6 +26,8 @@ pytestmark = pytest.mark.e2e
 
 SPEED = 5.0
 WAIT_MS = 60_000  # a loaded CI machine (2 cores) can take long to start a fleet
+# Every wait_for_function predicate is a function: Playwright polls a bare expression with eval()
+# in the page, which the page's CSP (no 'unsafe-eval') refuses.
 
 
 class BusRecorder:
@@ -108,11 +113,13 @@ def _page(fleet, account: str):
     page = fleet["browser"].new_page(viewport={"width": 1400, "height": 760})
     errors: list[str] = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
+    # The page's own script and style run under its CSP: a violation (an inline style) is an error.
+    page.on("console", lambda m: errors.append(m.text) if "Content Security Policy" in m.text else None)
     # Nothing may come from anywhere but this server (no CDN, no tiles): anything else is an error.
-    base = fleet["urls"][account].replace("http://", "")
+    base = urlsplit(fleet["urls"][account]).netloc + "/"
     page.on("request", lambda r: None if r.url.split("//", 1)[1].startswith(base) else errors.append(r.url))
-    page.goto(fleet["urls"][account])
-    page.wait_for_function("document.querySelectorAll('g.vessel').length == 2", timeout=WAIT_MS)
+    page.goto(fleet["urls"][account])  # the printed URL, with its token: the login
+    page.wait_for_function("() => document.querySelectorAll('g.vessel').length == 2", timeout=WAIT_MS)
     return page, errors
 
 
@@ -157,6 +164,56 @@ def test_the_page_shows_every_vessel_where_the_bus_has_it_and_they_move(fleet, c
     page.close()
 
 
+def test_the_token_url_logs_the_browser_in_and_leaves_the_address_bar(fleet) -> None:
+    page, errors = _page(fleet, "operator")
+    url = fleet["urls"]["operator"]
+    parts = urlsplit(url)
+    assert "token=" in url and page.url == f"http://{parts.netloc}/"  # redirected to the clean URL
+    cookies = page.context.cookies()
+    assert [c["name"] for c in cookies] == [f"oceano_session_{parts.port}"]
+    assert cookies[0]["httpOnly"] and cookies[0]["sameSite"] == "Strict"
+    assert parts.query.split("=", 1)[1] not in cookies[0]["value"]
+    assert page.evaluate("document.cookie") == ""  # no script of the page can read the session
+    assert page.inner_text("#who") == "logged in: token"
+    assert errors == []
+    page.close()
+
+
+def test_a_browser_without_the_token_gets_the_login_form_and_no_socket(fleet) -> None:
+    page = fleet["browser"].new_page()
+    sockets: list[str] = []
+    page.on("websocket", lambda ws: sockets.append(ws.url))
+    base = "http://" + urlsplit(fleet["urls"]["operator"]).netloc
+    page.goto(base + "/")
+    assert page.locator("form#login").count() == 1 and page.locator("#map").count() == 0
+    # A script on this origin that opens the socket itself is refused at the handshake.
+    opened = page.evaluate("""url => new Promise(done => { const ws = new WebSocket(url);
+        ws.onopen = () => done(true); ws.onclose = () => done(false); })""", base.replace("http", "ws") + "/ws")
+    assert opened is False
+    page.goto(base + "/?token=" + "w" * 43)
+    assert "That token is not this server's." in page.inner_text("form#login")
+    # The form with the right token logs in (the form's Origin is this page's).
+    page.fill("input[name=token]", urlsplit(fleet["urls"]["operator"]).query.split("=", 1)[1])
+    page.click("form#login button[type=submit]")
+    page.wait_for_function("() => document.querySelectorAll('g.vessel').length == 2", timeout=WAIT_MS)
+    assert sockets[:2] == [base.replace("http", "ws") + "/ws"] * 2  # the script's (refused), then the page's
+    page.close()
+
+
+def test_a_page_of_another_site_cannot_frame_the_console(fleet) -> None:
+    page = fleet["browser"].new_page()
+    page.goto(fleet["urls"]["operator"])  # logged in: the frame would be the live console
+    page.goto("about:blank")  # another page, not of this server's origin
+    src = f"http://{urlsplit(fleet['urls']['operator']).netloc}/"
+    page.set_content(f'<iframe id="f" src="{src}"></iframe>')
+    # Chromium refuses to render it (frame-ancestors 'none', X-Frame-Options DENY): an error page instead.
+    wait_until(lambda: any(f.url.startswith("chrome-error://") for f in page.frames), "the frame refused",
+               fleet["procs"], timeout_s=60)
+    assert not any(f.url.startswith(src) for f in page.frames)
+    assert page.frame_locator("#f").locator("#map, form").count() == 0
+    page.close()
+
+
 def test_the_table_updates(fleet) -> None:
     page, _ = _page(fleet, "operator")
     row = page.locator("tr[data-vessel='1']")
@@ -179,7 +236,7 @@ def test_the_table_updates(fleet) -> None:
 def test_a_late_browser_gets_the_whole_fleet_at_once(fleet) -> None:
     # Paths are put once per plan: a page opened now can only draw them from the server's snapshot.
     page, _ = _page(fleet, "viewer")
-    page.wait_for_function("document.querySelectorAll('polyline.path').length == 2", timeout=5_000)
+    page.wait_for_function("() => document.querySelectorAll('polyline.path').length == 2", timeout=5_000)
     assert page.locator("tr[data-vessel]").count() == 2
     # ... and where the vessels have been: each one's track, from the server's memory.
     tracks = page.evaluate("[...window.oceano.state.vessels.values()].map(v => v.track.length)")
@@ -197,7 +254,7 @@ def test_a_reader_account_cannot_command(fleet) -> None:
     cid = page.evaluate("window.oceano.send({verb: 'hold', vessel: 2})")
     page.wait_for_selector(f"#replies li[data-id='{cid}'][data-ok='false']", timeout=WAIT_MS)
     assert "CommandTimeout" in page.inner_text(f"#replies li[data-id='{cid}']")
-    page.wait_for_function("document.querySelector('#alerts').textContent.includes('command hold to vessel 2 refused')",
+    page.wait_for_function("() => document.querySelector('#alerts').textContent.includes('command hold to vessel 2 refused')",
                            timeout=WAIT_MS)
     assert not page.is_checked("#sound")  # alerts are silent unless asked
     assert fleet["bus"].mode(2) == "AUTO"
@@ -215,7 +272,7 @@ def test_an_operators_hold_reaches_the_boat(fleet) -> None:
     page.wait_for_selector("#replies li[data-ok='true']", timeout=WAIT_MS)
     bus = fleet["bus"]
     wait_until(lambda: bus.mode(1) == "HOLD", "vessel 1 in HOLD on the bus", fleet["procs"])
-    page.wait_for_function("document.querySelector(\"tr[data-vessel='1'] .c-mode\").textContent.startsWith('HOLD')",
+    page.wait_for_function("() => document.querySelector(\"tr[data-vessel='1'] .c-mode\").textContent.startsWith('HOLD')",
                            timeout=WAIT_MS)
     assert bus.mode(2) == "AUTO"
     page.close()
@@ -273,7 +330,7 @@ def test_when_the_gcs_stops_the_page_says_so_and_turns_commands_off(fleet) -> No
     gcs = fleet["procs"][0]
     gcs.terminate()
     gcs.wait(timeout=30)
-    page.wait_for_function("document.querySelector('#alerts').textContent.includes(\"command queryable is gone\")",
+    page.wait_for_function("() => document.querySelector('#alerts').textContent.includes(\"command queryable is gone\")",
                            timeout=WAIT_MS)
     assert page.inner_text("#access") == "commands: read-only"
     assert page.locator("button[data-verb]:enabled").count() == 0

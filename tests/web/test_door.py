@@ -136,7 +136,7 @@ def test_every_response_forbids_frames_sniffing_referrers_and_caching() -> None:
                 assert "'unsafe-inline'" not in csp
                 assert r.headers["X-Frame-Options"] == "DENY"
                 assert r.headers["X-Content-Type-Options"] == "nosniff"
-                assert r.headers["Referrer-Policy"] == "no-referrer"
+                assert r.headers["Referrer-Policy"] == "same-origin"
                 assert r.headers["Cache-Control"] == "no-store"
             assert f"connect-src 'self' ws://127.0.0.1:{port} wss://127.0.0.1:{port};" in \
                 responses[1].headers["Content-Security-Policy"]

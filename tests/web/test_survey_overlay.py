@@ -70,7 +70,7 @@ def test_the_map_draws_the_survey_lines_in_their_states_the_holidays_and_the_cov
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
         page.goto(url)
-        page.wait_for_function(f"document.querySelectorAll('line.sline').length == {len(book.lines)}", timeout=WAIT_MS)
+        page.wait_for_function(f"() => document.querySelectorAll('line.sline').length == {len(book.lines)}", timeout=WAIT_MS)
         states = dict(page.eval_on_selector_all("line.sline", "els => els.map(e => [e.dataset.line, e.dataset.state])"))
         code = {"p": "pending", "r": "running", "t": "partial", "d": "done"}
         assert states == {lid: code[c] for lid, c, _, _ in sent["lines"]["lines"]}
@@ -87,9 +87,9 @@ def test_the_map_draws_the_survey_lines_in_their_states_the_holidays_and_the_cov
         book.update()
         later = _put(session, book)
         assert later["coverage"]["coverage_pct"] > sent["coverage"]["coverage_pct"]
-        page.wait_for_function("document.querySelectorAll(\"line.sline[data-state='done']\").length == 2",
+        page.wait_for_function("() => document.querySelectorAll(\"line.sline[data-state='done']\").length == 2",
                                timeout=WAIT_MS)
-        page.wait_for_function(f"document.querySelector(\"#surveys li[data-survey='s1']\").dataset.coverage"
+        page.wait_for_function(f"() => document.querySelector(\"#surveys li[data-survey='s1']\").dataset.coverage"
                                f" == '{later['coverage']['coverage_pct']}'", timeout=WAIT_MS)
         page.screenshot(path=str(tmp_path / "web-survey.png"))
         assert errors == []
