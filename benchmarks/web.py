@@ -65,33 +65,41 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def stalled_socket(port: int) -> socket.socket:
-    """A WebSocket handshake, then never a read again (4 KiB receive buffer)."""
+def stalled_socket(port: int, token: str) -> socket.socket:
+    """A WebSocket handshake (logged in with the token), then never a read again (4 KiB receive buffer)."""
     s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     s.connect(("127.0.0.1", port))
     s.sendall(b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-              b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n" % port)
+              b"Authorization: Bearer %s\r\n"
+              b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n" % (port, token.encode()))
     return s
 
 
-async def web_client(url: str, lat: list, counts: list, i: int, stop: asyncio.Event) -> None:
-    async with aiohttp.ClientSession() as http, http.ws_connect(url) as ws:
-        while not stop.is_set():
-            try:
-                msg = await asyncio.wait_for(ws.receive(), 0.5)
-            except asyncio.TimeoutError:
-                continue
-            if msg.type != aiohttp.WSMsgType.TEXT:
-                break
-            now = time.time_ns()
-            for m in json.loads(msg.data):
-                if m.get("t") == "state" and "put_ns" in m["d"]:
-                    lat.append(now - m["d"]["put_ns"])
-                    counts[i] += 1
+async def web_client(port: int, token: str, lat: list, counts: list, i: int, stop: asyncio.Event) -> None:
+    # Each client logs in as a browser does (the token URL, then its own session cookie).
+    async with aiohttp.ClientSession(cookie_jar=aiohttp.CookieJar(unsafe=True)) as http:
+        await http.get(f"http://127.0.0.1:{port}/?token={token}")
+        async with http.ws_connect(f"http://127.0.0.1:{port}/ws") as ws:
+            await _receive(ws, lat, counts, i, stop)
 
 
-async def phase(port: int, session, clients: int, seconds: float, slow: bool, pid: int) -> dict:
+async def _receive(ws, lat: list, counts: list, i: int, stop: asyncio.Event) -> None:
+    while not stop.is_set():
+        try:
+            msg = await asyncio.wait_for(ws.receive(), 0.5)
+        except asyncio.TimeoutError:
+            continue
+        if msg.type != aiohttp.WSMsgType.TEXT:
+            break
+        now = time.time_ns()
+        for m in json.loads(msg.data):
+            if m.get("t") == "state" and "put_ns" in m["d"]:
+                lat.append(now - m["d"]["put_ns"])
+                counts[i] += 1
+
+
+async def phase(port: int, token: str, session, clients: int, seconds: float, slow: bool, pid: int) -> dict:
     lat_web: list[int] = []
     lat_peer: list[int] = []
     counts = [0] * clients
@@ -104,15 +112,16 @@ async def phase(port: int, session, clients: int, seconds: float, slow: bool, pi
     sub = session.declare_subscriber(f"oceano/{FLEET}/vessel/*/state", on_peer)
     stop = asyncio.Event()
     gate: list[int] = []  # web latencies before the window are dropped
-    tasks = [asyncio.ensure_future(web_client(f"http://127.0.0.1:{port}/ws", gate, counts, i, stop))
+    auth = {"Authorization": f"Bearer {token}"}
+    tasks = [asyncio.ensure_future(web_client(port, token, gate, counts, i, stop))
              for i in range(clients)]
-    stalled = stalled_socket(port) if slow else None
+    stalled = stalled_socket(port, token) if slow else None
     await asyncio.sleep(2.0)  # connected, snapshots taken
     # The stalled socket first fills its kernel buffers (up to tcp_wmem's 4 MiB, some 30 s of
     # this fleet); only then does the server's sender wait and its outbox coalesce.
     waited = 0.0
     while slow and waited < 60.0:
-        async with aiohttp.ClientSession() as http:
+        async with aiohttp.ClientSession(headers=auth) as http:
             if (await (await http.get(f"http://127.0.0.1:{port}/stats")).json()).get("stalled"):
                 break
         await asyncio.sleep(1.0)
@@ -125,7 +134,7 @@ async def phase(port: int, session, clients: int, seconds: float, slow: bool, pi
     cpu = (cpu_s(pid) - c0) / (time.monotonic() - w0)
     recording.clear()
     lat_web = list(gate)
-    async with aiohttp.ClientSession() as http:
+    async with aiohttp.ClientSession(headers=auth) as http:
         stats = await (await http.get(f"http://127.0.0.1:{port}/stats")).json()
     stop.set()
     await asyncio.gather(*tasks, return_exceptions=True)
@@ -158,9 +167,10 @@ def run(args) -> None:
                                     cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             try:
                 line = proc.stdout.readline()
-                assert re.search(r"at http://", line), line
+                found = re.search(r"at http://\S+\?token=(\S+)", line)
+                assert found, line
                 for slow in (False, True):
-                    r = asyncio.run(phase(port, bus.session, args.clients, args.seconds, slow, proc.pid))
+                    r = asyncio.run(phase(port, found.group(1), bus.session, args.clients, args.seconds, slow, proc.pid))
                     print(f"{rate:>8g} {'slow' if slow else 'fast':>5} {r['web_p50_ms']:>6.1f}ms {r['web_p99_ms']:>6.1f}ms "
                           f"{r['peer_p99_ms']:>6.1f}ms {r['web_p99_ms'] - r['peer_p99_ms']:>7.1f}ms "
                           f"{r['web_p99_ms'] / max(r['peer_p99_ms'], 1e-3):>6.1f} {r['per_client_vs_peer']:>9.2f} "

@@ -234,8 +234,9 @@ function row(v) {
   const loss = num(l.loss) === null ? null : 100 * l.loss;
   const age = v.recvMs === null ? null : (Date.now() - v.recvMs) / 1000;
   const prog = num(mi.progress) === null ? "-" : `${esc(mi.current_index)}/${esc(mi.total)} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
-  const off = !S.canCommand || !S.connected;
-  const why = off ? ` disabled title="this server's Zenoh account does not reach the GCS's command queryable (not an operator)"` : "";
+  const off = !S.canCommand || !S.connected || !S.verbs.length;
+  const why = !off ? "" : S.verbs.length ? ` disabled title="this server's Zenoh account does not reach the GCS's command queryable (not an operator)"`
+    : ` disabled title="this browser's login may watch, not command"`;
   const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${v.id}"${off || !S.verbs.includes(verb) ? why || " disabled" : ""}>${label}</button>`;
   const owner = S.owners[String(Math.floor(v.id / (S.stride || 1000)))];  // a vessel id: network * stride + sysid
   return `<tr data-vessel="${v.id}" data-t="${esc(s.t_s ?? "")}"><td>${v.id}</td><td class="c-status l ${st}">${st}</td>` +
@@ -252,7 +253,7 @@ function drawTable() {
     : `<tr><td colspan="11" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
   $("conn").textContent = S.connected ? "connected" : "disconnected";
   $("conn").className = "tag " + (S.connected ? "on" : "off");
-  $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand ? "commands: operator" : "commands: read-only";
+  $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand && S.verbs.length ? "commands: operator" : "commands: read-only";
 }
 
 // ------------------------------------------------------------------ input
