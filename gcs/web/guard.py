@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from gcs.errors import ConfigError
+from gcs.errors import ConfigError, GcsError
 
 #: Failed logins an address may make before it must wait.
 FREE_FAILURES = 5
@@ -149,8 +149,8 @@ def read_accounts(path: Path) -> dict[str, tuple[str, str]]:
     return accounts
 
 
-class LoginThrottled(Exception):
-    """Internal: this address must wait ``retry_after_s`` before its next login attempt."""
+class LoginThrottled(GcsError, PermissionError):
+    """This address must wait ``retry_after_s`` (s) before its next login attempt."""
 
     def __init__(self, retry_after_s: float) -> None:
         super().__init__(retry_after_s)
@@ -170,6 +170,8 @@ class Door:
         :func:`read_accounts`.
     anonymous_read : bool
         A browser without a login may watch (never command).
+    session_ttl_s : float
+        How long a login lasts (s).
     clock : callable
         Seconds, monotonic (tests pass their own).
     """
@@ -184,7 +186,7 @@ class Door:
         self.session_ttl_s = float(session_ttl_s)
         self.clock = clock
         self._sessions: OrderedDict[str, Session] = OrderedDict()
-        #: address -> (failures, earliest next attempt, clock s)
+        #: address -> (failures since its last success, clock s of its earliest next attempt)
         self._failures: OrderedDict[str, tuple[int, float]] = OrderedDict()
 
     # ------------------------------------------------------------------ where from

@@ -11,6 +11,7 @@ import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import quote
 
 from gcs.bus import BusConfig
 
@@ -70,7 +71,7 @@ async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Ev
         if opts.replay is not None:
             tasks.append(asyncio.ensure_future(play(records, opts.replay_speed, feed, server.publish,
                                                     opts.replay_loop)))
-        ready(f"http://{browser_host(host, port)}/?token={door.token}")
+        ready(f"http://{browser_host(host, port)}/?token={quote(door.token, safe='')}")
         await stop.wait()
     finally:
         for task in tasks:
