@@ -304,16 +304,17 @@ def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
     replay.write_text("\n".join(recorded) + "\n")  # what the GCS wrote so far, frozen
     log = fleet["tmp"] / "web-replay.log"
     with oceano_process(*["web", "--replay", str(replay), "--replay-speed", "200", "--fleet", "web",
-                        "--listen", "127.0.0.1:0", "--mission", "limfjord"], log=log) as proc:
+                        "--listen", "127.0.0.1:0", "--mission", "limfjord", "--anonymous-read"], log=log) as proc:
         url = wait_until(lambda: re.search(r"at (http://\S+)", log.read_text()), "oceano web --replay", [proc]).group(1)
         page = fleet["browser"].new_page(viewport={"width": 1200, "height": 700})
-        page.goto(url)
+        page.goto(f"http://{urlsplit(url).netloc}/")  # no token: --anonymous-read lets it watch
         last_t = max(json.loads(line).get("t_s", 0) for line in recorded if '"oceano.state/1"' in line)
         # Played to its end: the last recorded time is on the page, with both vessels and their paths.
         page.wait_for_function("t => [...document.querySelectorAll('g.vessel')].some(e => Number(e.dataset.t) >= t)",
                                arg=last_t, timeout=WAIT_MS)
         assert page.locator("g.vessel").count() == 2 and page.locator("polyline.path").count() == 2
         assert page.inner_text("#mode") == "replay" and page.inner_text("#access") == "replay: no commands"
+        assert page.inner_text("#who") == "not logged in (watching)"
         assert page.locator("button[data-verb]:enabled").count() == 0
         page.close()
     # The tlog of the same run replays too: the fusion again, both vessels.

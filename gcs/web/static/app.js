@@ -229,28 +229,62 @@ function drawSurveys() {
 }
 
 // ------------------------------------------------------------------ table
-function row(v) {
+// Rows are kept and their cells updated in place: a row rebuilt every frame would replace its
+// buttons between a click's mousedown and mouseup, and the click would be lost.
+function cells(v) {
   const s = v.state || {}, l = v.link || {}, mi = s.mission || {}, st = status(v);
   const loss = num(l.loss) === null ? null : 100 * l.loss;
   const age = v.recvMs === null ? null : (Date.now() - v.recvMs) / 1000;
-  const prog = num(mi.progress) === null ? "-" : `${esc(mi.current_index)}/${esc(mi.total)} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
-  const off = !S.canCommand || !S.connected || !S.verbs.length;
-  const why = !off ? "" : S.verbs.length ? ` disabled title="this server's Zenoh account does not reach the GCS's command queryable (not an operator)"`
-    : ` disabled title="this browser's login may watch, not command"`;
-  const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${v.id}"${off || !S.verbs.includes(verb) ? why || " disabled" : ""}>${label}</button>`;
+  const prog = num(mi.progress) === null ? "-" : `${mi.current_index}/${mi.total} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
   const owner = S.owners[String(Math.floor(v.id / (S.stride || 1000)))];  // a vessel id: network * stride + sysid
-  return `<tr data-vessel="${v.id}" data-t="${esc(s.t_s ?? "")}"><td>${v.id}</td><td class="c-status l ${st}">${st}</td>` +
-    `<td class="c-gcs l">${esc(owner ?? "-")}</td>` +
-    `<td class="c-mode l">${esc(s.mode ?? "-")}${s.armed === false ? " (disarmed)" : ""}</td><td class="c-speed">${fmt(s.speed_mps, 2)}</td>` +
-    `<td class="c-hdg">${num(s.heading_rad) === null ? "-" : compass(s.heading_rad).toFixed(1)}</td>` +
-    `<td class="c-sigma">${fmt(s.sigma_pos_m, 2)}</td><td class="c-loss">${fmt(loss, 1)}</td><td class="c-age">${fmt(age, 1)}</td>` +
-    `<td class="c-progress">${prog}</td><td class="l">${btn("hold", "Hold")} ${btn("resume", "Resume")} ${btn("start", "Start")} ${btn("assign", "Route…")}</td></tr>`;
+  return [["c-status l " + st, st], ["c-gcs l", String(owner ?? "-")],
+    ["c-mode l", String(s.mode ?? "-") + (s.armed === false ? " (disarmed)" : "")], ["c-speed", fmt(s.speed_mps, 2)],
+    ["c-hdg", num(s.heading_rad) === null ? "-" : compass(s.heading_rad).toFixed(1)], ["c-sigma", fmt(s.sigma_pos_m, 2)],
+    ["c-loss", fmt(loss, 1)], ["c-age", fmt(age, 1)], ["c-progress", prog]];
 }
 
+function newRow(id) {
+  const tr = document.createElement("tr");
+  const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${id}" disabled>${label}</button>`;
+  tr.dataset.vessel = id;
+  tr.innerHTML = `<td>${id}</td>` + "<td></td>".repeat(9) +
+    `<td class="l">${btn("hold", "Hold")} ${btn("resume", "Resume")} ${btn("start", "Start")} ${btn("assign", "Route…")}</td>`;
+  return tr;
+}
+
+function updateRow(tr, v) {
+  const t = String((v.state || {}).t_s ?? "");
+  if (tr.dataset.t !== t) tr.dataset.t = t;
+  cells(v).forEach(([cls, text], i) => {
+    const td = tr.cells[i + 1];
+    if (td.className !== cls) td.className = cls;
+    if (td.textContent !== text) td.textContent = text;
+  });
+  const off = !S.canCommand || !S.connected || !S.verbs.length;
+  const why = !off ? "" : S.verbs.length ? "this server's Zenoh account does not reach the GCS's command queryable (not an operator)"
+    : "this browser's login may watch, not command";
+  for (const b of tr.querySelectorAll("button[data-verb]")) {
+    const disabled = off || !S.verbs.includes(b.dataset.verb);
+    if (b.disabled !== disabled) b.disabled = disabled;
+    if (b.title !== why) b.title = why;
+  }
+}
+
+const ROWS = new Map();
 function drawTable() {
-  const ids = [...S.vessels.keys()].sort((a, b) => a - b);
-  $("rows").innerHTML = ids.length ? ids.map((id) => row(S.vessels.get(id))).join("")
-    : `<tr><td colspan="11" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
+  const ids = [...S.vessels.keys()].sort((a, b) => a - b), body = $("rows");
+  if (!ids.length) {
+    ROWS.clear();
+    body.innerHTML = `<tr><td colspan="11" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
+  } else {
+    if (!ROWS.size) body.innerHTML = "";
+    ids.forEach((id, i) => {
+      let tr = ROWS.get(id);
+      if (!tr) { tr = newRow(id); ROWS.set(id, tr); }
+      if (body.children[i] !== tr) body.insertBefore(tr, body.children[i] || null);
+      updateRow(tr, S.vessels.get(id));
+    });
+  }
   $("conn").textContent = S.connected ? "connected" : "disconnected";
   $("conn").className = "tag " + (S.connected ? "on" : "off");
   $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand && S.verbs.length ? "commands: operator" : "commands: read-only";
