@@ -33,8 +33,10 @@ FREE_FAILURES = 5
 MAX_BACKOFF_S = 300.0
 #: Most client addresses whose failures are remembered (the oldest forgotten first).
 MAX_THROTTLED_ADDRESSES = 10_000
-#: Most live sessions (the oldest ended first: a login flood cannot grow memory).
+#: Most live sessions (the oldest ended first: a login flood cannot grow memory), and of one user (so
+#: that one user's logins, a reader's, cannot end everybody else's).
 MAX_SESSIONS = 1_024
+MAX_SESSIONS_PER_USER = 64
 #: How long a login lasts (s).
 SESSION_TTL_S = 12 * 3600.0
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
@@ -252,6 +254,9 @@ class Door:
     def open_session(self, session: Session) -> str:
         """Keep ``session``; its id for the cookie."""
         sid = secrets.token_urlsafe(32)
+        mine = [k for k, v in self._sessions.items() if v.user == session.user]  # oldest first
+        for old in mine[:max(0, len(mine) + 1 - MAX_SESSIONS_PER_USER)]:
+            del self._sessions[old]
         self._sessions[sid] = session
         while len(self._sessions) > MAX_SESSIONS:
             self._sessions.popitem(last=False)

@@ -336,8 +336,12 @@ def test_sessions_expire_and_are_bounded() -> None:
     assert door.session(sid) is None and door.session("x" * 65) is None
     from gcs.web import guard
 
-    sids = [door.open_session(door.login("a", token=TOKEN)) for _ in range(guard.MAX_SESSIONS + 1)]
-    assert door.session(sids[0]) is None and door.session(sids[-1]) is not None
+    ann = door.open_session(guard.Session("ann", True, clock.now_s + 60.0))
+    sids = [door.open_session(door.login("a", token=TOKEN)) for _ in range(guard.MAX_SESSIONS_PER_USER + 1)]
+    # One user's flood of logins ends its own oldest session, not another user's.
+    assert door.session(sids[0]) is None and door.session(sids[1]) is not None and door.session(ann).user == "ann"
+    users = [door.open_session(guard.Session(f"u{n}", False, clock.now_s + 60.0)) for n in range(guard.MAX_SESSIONS)]
+    assert door.session(ann) is None and door.session(users[0]) is not None  # and all of them are bounded
 
 
 def test_secret_files_readable_by_others_are_refused(tmp_path) -> None:
