@@ -96,6 +96,11 @@ class Gate:
             raise web.HTTPUnauthorized(text="wrong token")
         return found
 
+    def refuse_no_login(self) -> None:
+        """Raises HTTP 401 for a request that needs a login and has none (counted)."""
+        self.counts["refused_no_login"] += 1
+        raise web.HTTPUnauthorized(text="log in first (the console's token, or an account)")
+
     def _attempt(self, request: web.Request, **secret: str) -> Session | None:
         address = request.remote or "?"
         try:

@@ -201,8 +201,7 @@ class WebServer:
 
     async def _stats(self, request: web.Request) -> web.Response:
         if self.gate.principal(request) is None:
-            self.counts["refused_no_login"] += 1
-            raise web.HTTPUnauthorized(text="log in first (the console's token, or an account)")
+            self.gate.refuse_no_login()
         return web.json_response(self.stats())
 
     def stats(self) -> dict:
@@ -246,8 +245,7 @@ class WebServer:
     async def _socket(self, request: web.Request) -> web.StreamResponse:
         session = self.gate.principal(request)
         if session is None and not self.door.anonymous_read:
-            self.counts["refused_no_login"] += 1
-            raise web.HTTPUnauthorized(text="log in first (the console's token, or an account)")
+            self.gate.refuse_no_login()
         address = request.remote or "?"
         # A cookie's login is its session; the token sent with the request: its holder at this address.
         sid = request.cookies.get(self.gate.cookie)
