@@ -41,12 +41,16 @@ class Gate:
         The server's stats, where every refusal is counted.
     login_page : callable
         Returns the login page's HTML (with a ``<!--message-->`` marker).
+    on_logout : callable
+        Called with a session's cookie id when it logs out (the server closes its sockets).
     """
 
-    def __init__(self, door: Door, counts: Counter, login_page: Callable[[], bytes]) -> None:
+    def __init__(self, door: Door, counts: Counter, login_page: Callable[[], bytes],
+                 on_logout: Callable[[str], None] = lambda sid: None) -> None:
         self.door = door
         self.counts = counts
         self.login_page = login_page
+        self.on_logout = on_logout
         self.cookie = "oceano_session"
 
     def install(self, app: web.Application) -> None:
@@ -160,7 +164,10 @@ class Gate:
         if request.headers.get("Origin") is None:
             self.counts["refused_csrf"] += 1
             raise web.HTTPForbidden(text="a logout must come from this server's page")
-        self.door.end_session(request.cookies.get(self.cookie))
+        sid = request.cookies.get(self.cookie)
+        if self.door.session(sid) is not None:
+            self.door.end_session(sid)
+            self.on_logout(sid)
         redirect = web.HTTPSeeOther("/login")
         redirect.del_cookie(self.cookie, path="/")
         raise redirect

@@ -272,6 +272,13 @@ class Door:
             return None
         return found
 
+    def holds(self, session: Session | None, sid: str | None) -> bool:
+        """Whether the login a socket came with still holds: not expired, and its cookie's (if it came
+        with one) not logged out. A socket without a login (an anonymous reader) holds none: False."""
+        if session is None or session.expires_s <= self.clock():
+            return False
+        return sid is None or self.session(sid) is session
+
     def end_session(self, sid: str | None) -> None:
         if sid:
             self._sessions.pop(sid, None)

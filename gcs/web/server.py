@@ -76,14 +76,17 @@ class _Client:
     """One browser: its socket, outbox, wake-up and counters."""
 
     __slots__ = ("ws", "outbox", "wake", "in_flight", "frames", "messages", "task", "sending_since",
-                 "address", "login", "can_command", "serial")
+                 "address", "session", "sid", "login", "can_command", "serial")
 
-    def __init__(self, ws: web.WebSocketResponse, outbox: Outbox, address: str, login: str | None,
-                 can_command: bool, serial: int) -> None:
+    def __init__(self, ws: web.WebSocketResponse, outbox: Outbox, address: str, session: Session | None,
+                 sid: str | None, login: str | None, can_command: bool, serial: int) -> None:
         self.ws = ws
         self.outbox = outbox
-        #: The client's IP address; its login's key (None: anonymous); whether that login may command.
+        #: The client's IP address; the login it came with (None: anonymous) and that login's cookie
+        #: (None: the token sent with the request); its key for the per-login bound; whether it may command.
         self.address = address
+        self.session = session
+        self.sid = sid
         self.login = login
         self.can_command = can_command
         self.serial = serial  # the order sockets were admitted in
@@ -137,7 +140,7 @@ class WebServer:
         self.counts: Counter[str] = Counter()
         self.door = door if door is not None else Door(frozenset())
         self.allow_hosts = tuple(allow_hosts)
-        self.gate = Gate(self.door, self.counts, lambda: self._asset("login.html"))
+        self.gate = Gate(self.door, self.counts, lambda: self._asset("login.html"), self._logged_out)
         self.app = web.Application(client_max_size=MAX_BODY_BYTES)
         self.gate.install(self.app)
         self.app.add_routes([web.get("/", self._page), web.get("/static/{name}", self._static),
@@ -216,6 +219,12 @@ class WebServer:
                 "coalesced": self.counts["coalesced"] + sum(c.outbox.coalesced for c in clients),
                 "vessels": len(self.feed.view.vessels), "can_command": self.feed.can_command}
 
+    def _logged_out(self, sid: str) -> None:
+        """A login's cookie was logged out: its sockets are closed (its page then asks for a login)."""
+        for client in [c for c in self.clients if c.sid == sid]:
+            self.counts["closed_logged_out"] += 1
+            asyncio.ensure_future(client.ws.close(message=b"logged out"))
+
     def _admit(self, address: str, session: Session | None, login: str | None) -> None:
         """Room for one more socket, or an HTTP error (counted); a logged-in one may close the oldest anonymous."""
         everyone = self.clients | self._joining  # a socket in its handshake holds its room already
@@ -249,12 +258,13 @@ class WebServer:
         address = request.remote or "?"
         # A cookie's login is its session; the token sent with the request: its holder at this address.
         sid = request.cookies.get(self.gate.cookie)
-        login = None if session is None else sid if self.door.session(sid) is session else f"{session.user}@{address}"
+        sid = sid if session is not None and self.door.session(sid) is session else None
+        login = sid or (None if session is None else f"{session.user}@{address}")
         self._admit(address, session, login)
         can_command = self.commander is not None and session is not None and session.can_command
         ws = web.WebSocketResponse(max_msg_size=MAX_INPUT_BYTES, heartbeat=HEARTBEAT_S)
         self._serial += 1
-        client = _Client(ws, Outbox(), address, login, can_command, self._serial)
+        client = _Client(ws, Outbox(), address, session, sid, login, can_command, self._serial)
         self._joining.add(client)
         try:
             await ws.prepare(request)
@@ -343,6 +353,10 @@ class WebServer:
             return self._refuse(client, "replay", cid, "a replay takes no commands")
         if not client.can_command:
             return self._refuse(client, "read_only", cid, "this browser's login may watch, not command")
+        if not self.door.holds(client.session, client.sid):
+            self._refuse(client, "login_ended", cid, "this browser's login has ended: log in again")
+            asyncio.ensure_future(client.ws.close(message=b"login ended"))
+            return
         verb = msg.get("verb")
         if verb not in WEB_VERBS:
             return self._refuse(client, "verb", cid, f"verb={str(verb)[:40]!r}: must be one of {WEB_VERBS}")

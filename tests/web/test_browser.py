@@ -179,6 +179,25 @@ def test_the_token_url_logs_the_browser_in_and_leaves_the_address_bar(fleet) -> 
     page.close()
 
 
+def test_logging_out_in_one_tab_sends_every_tab_of_that_login_to_the_form(fleet) -> None:
+    base = "http://" + urlsplit(fleet["urls"]["operator"]).netloc
+    context = fleet["browser"].new_context()
+    try:
+        tab = context.new_page()
+        tab.goto(fleet["urls"]["operator"])
+        other = context.new_page()  # the same browser, so the same cookie
+        other.goto(base + "/")
+        for page in (tab, other):
+            page.wait_for_function("() => document.querySelector('#conn').textContent == 'connected'", timeout=WAIT_MS)
+        tab.click("#logout button")
+        tab.wait_for_url(base + "/login", timeout=WAIT_MS)
+        # The server closed the other tab's socket; refused on reconnecting, its page asks for a login.
+        other.wait_for_url(base + "/login", timeout=WAIT_MS)
+        assert other.locator("form#login").count() == 1 and context.cookies() == []
+    finally:
+        context.close()
+
+
 def test_a_browser_without_the_token_gets_the_login_form_and_no_socket(fleet) -> None:
     page = fleet["browser"].new_page()
     sockets: list[str] = []

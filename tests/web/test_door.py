@@ -208,6 +208,36 @@ def test_accounts_log_in_by_form_from_this_page_only_and_a_reader_cannot_command
     asyncio.run(main())
 
 
+def test_an_ended_login_commands_no_more_and_a_logout_closes_its_sockets() -> None:
+    clock = Clock()
+    commander = Commander()
+
+    async def main() -> None:
+        server, url, _ = await _serve(commander, clock=clock, session_ttl_s=60.0)
+        async with aiohttp.ClientSession(cookie_jar=_jar()) as a, aiohttp.ClientSession(cookie_jar=_jar()) as b:
+            await a.get(url + f"/?token={TOKEN}")
+            async with a.ws_connect(url + "/ws") as ws_a:
+                await _hello(ws_a)
+                clock.now_s += 30.0
+                await b.get(url + f"/?token={TOKEN}")
+                async with b.ws_connect(url + "/ws") as ws_b:
+                    await _hello(ws_b)
+                    clock.now_s += 31.0  # a's login is 61 s old: past its 60 s; b's is 31 s
+                    await ws_a.send_str(json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 1}))
+                    assert "login has ended" in (await _reply(ws_a, 1))["envelope"]["error"]["message"]
+                    assert (await ws_a.receive(timeout=10)).type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED)
+                    await ws_b.send_str(json.dumps({"t": "command", "id": 2, "verb": "hold", "vessel": 2}))
+                    assert (await _reply(ws_b, 2))["envelope"]["ok"] is True
+                    assert (await b.post(url + "/logout", headers={"Origin": url}, allow_redirects=False)).status == 303
+                    assert (await ws_b.receive(timeout=10)).type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED)
+        stats = server.stats()
+        assert stats["refused_login_ended"] == 1 and stats["closed_logged_out"] == 1
+        assert commander.sent == [{"verb": "hold", "vessel": 2}]
+        await server.stop()
+
+    asyncio.run(main())
+
+
 def test_a_token_guesser_is_slowed_per_address_and_counted() -> None:
     clock = Clock()
 

@@ -6,7 +6,7 @@
 const TRACK_POINTS = 400;
 const STALE_S = 5;
 const S = {
-  fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false,
+  fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false, user: null,
   vessels: new Map(), surveys: new Map(), owners: {}, nextId: 1, replies: new Map(), alerts: [], sound: false,
   view: { cx: 0, cy: 0, k: 1 }, fitted: false, drawing: null, frames: 0, dirty: true, ws: null,
 };
@@ -31,6 +31,7 @@ function handle(m) {
       S.fleet = m.fleet; S.mode = m.mode; S.map = m.map; S.verbs = m.verbs || [];
       $("fleet").textContent = "fleet " + m.fleet + (m.map ? " · " + m.map.name : "");
       $("mode").textContent = m.mode;
+      S.user = m.user;
       $("who").textContent = m.user ? "logged in: " + m.user : "not logged in (watching)";
       break;
     case "access":
@@ -70,9 +71,21 @@ function status(v) {
 function connect() {
   const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
   S.ws = ws;
-  ws.onopen = () => { S.connected = true; S.dirty = true; };
+  let opened = false;
+  ws.onopen = () => { opened = true; S.connected = true; S.dirty = true; };
   ws.onmessage = (e) => { S.frames += 1; for (const m of JSON.parse(e.data)) handle(m); };
-  ws.onclose = () => { S.connected = false; S.dirty = true; setTimeout(connect, 1000); };
+  ws.onclose = () => {
+    S.connected = false; S.dirty = true;
+    if (!opened && S.user) loginGone(); else setTimeout(connect, 1000);
+  };
+}
+
+// A socket refused to a page that was logged in: its login ended (logged out, expired) or the server
+// is away. /stats answers 401 only in the first case: then the login form, else try again.
+async function loginGone() {
+  let status = 0;
+  try { status = (await fetch("/stats", { cache: "no-store" })).status; } catch (e) { /* the server is away */ }
+  if (status === 401) location.assign("/login"); else setTimeout(connect, 1000);
 }
 
 function send(cmd) {
