@@ -6,7 +6,7 @@
 const TRACK_POINTS = 400;
 const STALE_S = 5;
 const S = {
-  fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false,
+  fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false, user: null,
   vessels: new Map(), surveys: new Map(), owners: {}, nextId: 1, replies: new Map(), alerts: [], sound: false,
   view: { cx: 0, cy: 0, k: 1 }, fitted: false, drawing: null, frames: 0, dirty: true, ws: null,
 };
@@ -31,6 +31,8 @@ function handle(m) {
       S.fleet = m.fleet; S.mode = m.mode; S.map = m.map; S.verbs = m.verbs || [];
       $("fleet").textContent = "fleet " + m.fleet + (m.map ? " · " + m.map.name : "");
       $("mode").textContent = m.mode;
+      S.user = m.user;
+      $("who").textContent = m.user ? "logged in: " + m.user : "not logged in (watching)";
       break;
     case "access":
       S.canCommand = !!m.command;
@@ -69,9 +71,21 @@ function status(v) {
 function connect() {
   const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
   S.ws = ws;
-  ws.onopen = () => { S.connected = true; S.dirty = true; };
+  let opened = false;
+  ws.onopen = () => { opened = true; S.connected = true; S.dirty = true; };
   ws.onmessage = (e) => { S.frames += 1; for (const m of JSON.parse(e.data)) handle(m); };
-  ws.onclose = () => { S.connected = false; S.dirty = true; setTimeout(connect, 1000); };
+  ws.onclose = () => {
+    S.connected = false; S.dirty = true;
+    if (!opened && S.user) loginGone(); else setTimeout(connect, 1000);
+  };
+}
+
+// A socket refused to a page that was logged in: its login ended (logged out, expired) or the server
+// is away. /stats answers 401 only in the first case: then the login form, else try again.
+async function loginGone() {
+  let status = 0;
+  try { status = (await fetch("/stats", { cache: "no-store" })).status; } catch (e) { /* the server is away */ }
+  if (status === 401) location.assign("/login"); else setTimeout(connect, 1000);
 }
 
 function send(cmd) {
@@ -172,7 +186,7 @@ function drawMap() {
     const t = v.track, chunks = 5, n = Math.ceil(t.length / chunks);
     for (let c = 0; c < chunks && n > 1; c++) {
       const seg = t.slice(c * n, (c + 1) * n + 1);
-      if (seg.length > 1) out.push(`<polyline class="track" style="opacity:${(0.12 + 0.8 * (c + 1) / chunks).toFixed(2)}" points="${pts(seg)}"/>`);
+      if (seg.length > 1) out.push(`<polyline class="track" opacity="${(0.12 + 0.8 * (c + 1) / chunks).toFixed(2)}" points="${pts(seg)}"/>`);
     }
   }
   for (const v of S.vessels.values()) {
@@ -228,30 +242,65 @@ function drawSurveys() {
 }
 
 // ------------------------------------------------------------------ table
-function row(v) {
+// Rows are kept and their cells updated in place: a row rebuilt every frame would replace its
+// buttons between a click's mousedown and mouseup, and the click would be lost.
+function cells(v) {
   const s = v.state || {}, l = v.link || {}, mi = s.mission || {}, st = status(v);
   const loss = num(l.loss) === null ? null : 100 * l.loss;
   const age = v.recvMs === null ? null : (Date.now() - v.recvMs) / 1000;
-  const prog = num(mi.progress) === null ? "-" : `${esc(mi.current_index)}/${esc(mi.total)} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
-  const off = !S.canCommand || !S.connected;
-  const why = off ? ` disabled title="this server's Zenoh account does not reach the GCS's command queryable (not an operator)"` : "";
-  const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${v.id}"${off || !S.verbs.includes(verb) ? why || " disabled" : ""}>${label}</button>`;
+  const prog = num(mi.progress) === null ? "-" : `${mi.current_index}/${mi.total} ${(100 * mi.progress).toFixed(0)}%${mi.finished ? " done" : ""}`;
   const owner = S.owners[String(Math.floor(v.id / (S.stride || 1000)))];  // a vessel id: network * stride + sysid
-  return `<tr data-vessel="${v.id}" data-t="${esc(s.t_s ?? "")}"><td>${v.id}</td><td class="c-status l ${st}">${st}</td>` +
-    `<td class="c-gcs l">${esc(owner ?? "-")}</td>` +
-    `<td class="c-mode l">${esc(s.mode ?? "-")}${s.armed === false ? " (disarmed)" : ""}</td><td class="c-speed">${fmt(s.speed_mps, 2)}</td>` +
-    `<td class="c-hdg">${num(s.heading_rad) === null ? "-" : compass(s.heading_rad).toFixed(1)}</td>` +
-    `<td class="c-sigma">${fmt(s.sigma_pos_m, 2)}</td><td class="c-loss">${fmt(loss, 1)}</td><td class="c-age">${fmt(age, 1)}</td>` +
-    `<td class="c-progress">${prog}</td><td class="l">${btn("hold", "Hold")} ${btn("resume", "Resume")} ${btn("start", "Start")} ${btn("assign", "Route…")}</td></tr>`;
+  return [["c-status l " + st, st], ["c-gcs l", String(owner ?? "-")],
+    ["c-mode l", String(s.mode ?? "-") + (s.armed === false ? " (disarmed)" : "")], ["c-speed", fmt(s.speed_mps, 2)],
+    ["c-hdg", num(s.heading_rad) === null ? "-" : compass(s.heading_rad).toFixed(1)], ["c-sigma", fmt(s.sigma_pos_m, 2)],
+    ["c-loss", fmt(loss, 1)], ["c-age", fmt(age, 1)], ["c-progress", prog]];
 }
 
+function newRow(id) {
+  const tr = document.createElement("tr");
+  const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${id}" disabled>${label}</button>`;
+  tr.dataset.vessel = id;
+  tr.innerHTML = `<td>${id}</td>` + "<td></td>".repeat(9) +
+    `<td class="l">${btn("hold", "Hold")} ${btn("resume", "Resume")} ${btn("start", "Start")} ${btn("assign", "Route…")}</td>`;
+  return tr;
+}
+
+function updateRow(tr, v) {
+  const t = String((v.state || {}).t_s ?? "");
+  if (tr.dataset.t !== t) tr.dataset.t = t;
+  cells(v).forEach(([cls, text], i) => {
+    const td = tr.cells[i + 1];
+    if (td.className !== cls) td.className = cls;
+    if (td.textContent !== text) td.textContent = text;
+  });
+  const off = !S.canCommand || !S.connected || !S.verbs.length;
+  const why = !off ? "" : S.verbs.length ? "this server's Zenoh account does not reach the GCS's command queryable (not an operator)"
+    : "this browser's login may watch, not command";
+  for (const b of tr.querySelectorAll("button[data-verb]")) {
+    const disabled = off || !S.verbs.includes(b.dataset.verb);
+    if (b.disabled !== disabled) b.disabled = disabled;
+    if (b.title !== why) b.title = why;
+  }
+}
+
+const ROWS = new Map();
 function drawTable() {
-  const ids = [...S.vessels.keys()].sort((a, b) => a - b);
-  $("rows").innerHTML = ids.length ? ids.map((id) => row(S.vessels.get(id))).join("")
-    : `<tr><td colspan="11" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
+  const ids = [...S.vessels.keys()].sort((a, b) => a - b), body = $("rows");
+  if (!ids.length) {
+    ROWS.clear();
+    body.innerHTML = `<tr><td colspan="11" class="l">no vessel of fleet ${esc(S.fleet)} on the bus yet (is --fleet right?)</td></tr>`;
+  } else {
+    if (!ROWS.size) body.innerHTML = "";
+    ids.forEach((id, i) => {
+      let tr = ROWS.get(id);
+      if (!tr) { tr = newRow(id); ROWS.set(id, tr); }
+      if (body.children[i] !== tr) body.insertBefore(tr, body.children[i] || null);
+      updateRow(tr, S.vessels.get(id));
+    });
+  }
   $("conn").textContent = S.connected ? "connected" : "disconnected";
   $("conn").className = "tag " + (S.connected ? "on" : "off");
-  $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand ? "commands: operator" : "commands: read-only";
+  $("access").textContent = S.mode === "replay" ? "replay: no commands" : S.canCommand && S.verbs.length ? "commands: operator" : "commands: read-only";
 }
 
 // ------------------------------------------------------------------ input
