@@ -220,6 +220,68 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
                        round(free_from - beacon_s, 3), join_len)
 
 
+PLAN_RECORD_SCHEMA = "oceano.link-plan/1"
+
+
+def plan_record(plan: ChannelPlan) -> dict:
+    """``plan`` as a JSON object (:func:`plan_from_record` takes it back exactly): what a state DB
+    keeps, so that a restarted GCS runs the plan its boats still keep to."""
+    return {"schema": PLAN_RECORD_SCHEMA, "plan_id": plan.plan_id, "cycle_s": plan.cycle_s, "rate_hz": plan.rate_hz,
+            "batch_len": plan.batch_len, "gcs_slot_s": plan.gcs_slot_s,
+            "slots": [[s.sysid, s.start_s, s.len_s] for s in plan.slots], "contention_s": plan.contention_s,
+            "utilisation": plan.utilisation, "bytes_per_s": plan.bytes_per_s, "notes": list(plan.notes),
+            "step_mult": list(plan.step_mult), "guard_s": plan.guard_s, "join_start_s": plan.join_start_s,
+            "join_len_s": plan.join_len_s}
+
+
+def plan_from_record(doc: object) -> ChannelPlan:
+    """The plan a :func:`plan_record` object holds; raises :class:`LinkPlanError` naming the field
+    of one that is not a plan (read from a file: nothing in it is trusted)."""
+    if not isinstance(doc, dict) or doc.get("schema") != PLAN_RECORD_SCHEMA:
+        raise LinkPlanError(f"link plan record: expected a JSON object of schema {PLAN_RECORD_SCHEMA!r}")
+
+    def num(name: str, lo: float, hi: float) -> float:
+        v = doc.get(name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and lo <= v <= hi):
+            raise LinkPlanError(f"link plan record: {name} = {v!r}: expected a number in {lo:g}..{hi:g}")
+        return v
+
+    plan_id = num("plan_id", 1, 65535)
+    cycle = num("cycle_s", 1e-3, 3600.0)
+    batch = num("batch_len", 1, 255)
+    if plan_id != int(plan_id) or batch != int(batch):
+        raise LinkPlanError(f"link plan record: plan_id = {plan_id!r}, batch_len = {batch!r}: expected integers")
+    slots, seen = [], set()
+    raw = doc.get("slots")
+    if not isinstance(raw, list) or len(raw) > 254:
+        raise LinkPlanError("link plan record: slots: expected a list of at most 254 [sysid, start_s, len_s]")
+    for k, item in enumerate(raw):
+        ok = (isinstance(item, list) and len(item) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                                 for x in item))
+        if ok:
+            sysid, start, length = item
+            ok = (sysid == int(sysid) and 1 <= sysid <= 254 and sysid not in seen and math.isfinite(start)
+                  and math.isfinite(length) and 0 <= start and 0 < length and start + length <= cycle + 1e-9)
+        if not ok:
+            raise LinkPlanError(f"link plan record: slots[{k}] = {item!r}: expected [sysid 1..254 (once), start_s "
+                                f">= 0, len_s > 0] within the {cycle:g} s cycle")
+        seen.add(int(sysid))
+        slots.append(Slot(int(sysid), float(start), float(length)))
+    notes, steps = doc.get("notes"), doc.get("step_mult")
+    if not (isinstance(notes, list) and all(isinstance(n, str) and len(n) <= 1000 for n in notes) and len(notes) <= 16):
+        raise LinkPlanError("link plan record: notes: expected a list of at most 16 strings")
+    try:
+        steps = tc.check_steps(tuple(steps)) if isinstance(steps, list) else None
+    except (ValueError, TypeError) as exc:
+        raise LinkPlanError(f"link plan record: step_mult: {exc}") from None
+    if steps is None:
+        raise LinkPlanError("link plan record: step_mult: expected a list of step multiples")
+    return ChannelPlan(int(plan_id), float(cycle), num("rate_hz", 1e-3, 1000.0), int(batch),
+                       num("gcs_slot_s", 0.0, cycle), tuple(slots), num("contention_s", 0.0, cycle),
+                       num("utilisation", 0.0, 1.0 + 1e-9), num("bytes_per_s", 1e-3, 1e9), tuple(notes), steps,
+                       num("guard_s", 0.0, cycle), num("join_start_s", 0.0, cycle), num("join_len_s", 0.0, cycle))
+
+
 def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = False, max_cycle_s: float = 4.0,
                   min_rate_hz: float = 1.0, steps: tuple[int, ...] = DEFAULT_STEPS) -> None:
     """Price every batch length a plan of these settings may choose, ahead of the first plan.
@@ -236,5 +298,6 @@ def price_batches(rate_hz: float = 5.0, cycle_s: float = 1.0, *, signed: bool = 
         pass
 
 
-__all__ = ["ChannelPlan", "DEFAULT_GUARD_S", "DEFAULT_SIGMAS", "DEFAULT_STEPS", "LinkPlanError", "Slot",
-           "VesselTraffic", "batch_frame_bytes", "plan_channel", "price_batches", "telemetry_frame_bytes"]
+__all__ = ["ChannelPlan", "DEFAULT_GUARD_S", "DEFAULT_SIGMAS", "DEFAULT_STEPS", "LinkPlanError", "PLAN_RECORD_SCHEMA",
+           "Slot", "VesselTraffic", "batch_frame_bytes", "plan_channel", "plan_from_record", "plan_record",
+           "price_batches", "telemetry_frame_bytes"]

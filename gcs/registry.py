@@ -3,7 +3,9 @@
 Keyed by vessel id (:mod:`gcs.vessel_id`: the MAVLink system id on network 0). A vessel is
 *found* on its first frame, declared *lost* after a configurable silence (default 3 s) and
 *found again* when it returns; after a longer silence (``retain_s``, default 10 min) it is
-*gone*: the caller forgets it (its slot, its bus keys, its stored rows). Two boats configured with one system id on one network are an
+*gone*: the caller forgets it (its slot, its bus keys, its stored rows). A vessel a restarted GCS
+takes back from its state DB (:meth:`Registry.restore`) starts *not yet heard*: neither found nor
+lost, and not lost before a grace the caller gives; its first frame finds it. Two boats configured with one system id on one network are an
 operator error: the registry reports it when one id arrives from two addresses at once, or
 when its MAVLink sequence numbers keep running backwards (two senders interleaving behind one
 relay).
@@ -66,6 +68,7 @@ class VesselRecord:
     last_seq: int | None = None
     duplicate: bool = False
     hold_until_s: float = -math.inf  # joining: not declared lost before this
+    heard: bool = True  # False: restored from a state DB and not heard since (no link or address yet)
     _addr_seen: dict = field(default_factory=dict, repr=False)
     _backwards_at: deque = field(default_factory=lambda: deque(maxlen=8), repr=False)
 
@@ -105,6 +108,13 @@ class Registry:
         if rec is not None:
             rec.hold_until_s = until_s
 
+    def restore(self, vid: int, kind: str, now_s: float, grace_until_s: float) -> None:
+        """A vessel of a previous run, not yet heard by this one: it keeps its place (its slot),
+        is not declared lost before ``grace_until_s`` and is *found* by its first frame."""
+        if vid not in self.vessels:
+            self.vessels[vid] = VesselRecord(vid, 0, "", None, kind, now_s, now_s, heard=False,
+                                             hold_until_s=grace_until_s)
+
     def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
              kind: str = "oceano") -> list[RegistryEvent]:
         """Record a frame from vessel ``vid``; return what that changes."""
@@ -113,6 +123,9 @@ class Registry:
         if rec is None:
             rec = VesselRecord(vid, compid, link, addr, kind, now_s, now_s)
             self.vessels[vid] = rec
+            events.append(VesselFound(vid, again=False))
+        elif not rec.heard:
+            rec.heard, rec.lost, rec.first_seen_s = True, False, now_s
             events.append(VesselFound(vid, again=False))
         elif rec.lost:
             rec.lost = False

@@ -167,7 +167,8 @@ class GcsService:
             records = self._store.load()
             # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside file.
             self.core.path_id_floor(self._store.next_path_id_floor())
-            self._execute(self.core.restore(records))
+            # (with each network's plan: the boats keep their slots, at the phase they keep)
+            self._execute(self.core.restore(records, self._store.channels(), self.clock()))
             self._assigned.update(r.vid for r in records if r.path is not None)
             self._finished_said.update(self._finished_paths())  # said in the run that saw them end
             self.survey.restore()
@@ -583,12 +584,14 @@ class GcsService:
         if force or now_s - self._last_estimates >= 1.0:
             self._last_estimates = now_s
             self.core.mark_estimates_dirty()
-        if self.core.dirty and (force or now_s >= self._store_retry_at):
-            dirty = self.core.take_dirty()
+        if (self.core.dirty or self.core.dirty_channels) and (force or now_s >= self._store_retry_at):
+            dirty, channels = self.core.take_dirty(), self.core.take_dirty_channels()
             try:
                 self._store.save(self.core.snapshot(sorted(dirty)))
+                self._store.save_channels(channels)
             except StoreError as exc:  # a full disk must not stop fusion: keep it dirty, retry in 1 s
                 self.core.mark_dirty(dirty)
+                self.core.dirty_channels.update(c.network for c in channels)
                 self._store_retry_at = now_s + 1.0
                 kind = str(exc.__cause__ or exc)
                 if kind not in self._store_logged:

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import sqlite3
 import time
@@ -48,10 +49,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import StoreError
-from .vessel_id import VesselIdError, check
+from .errors import LinkPlanError, StoreError
+from .linkplan import ChannelPlan, plan_from_record, plan_record
+from .vessel_id import VesselIdError, check, check_network
 
-__all__ = ["APPLICATION_ID", "PathRecord", "SCHEMA_VERSION", "Store", "StoreError", "VesselRecord"]
+__all__ = ["APPLICATION_ID", "ChannelRecord", "PathRecord", "SCHEMA_VERSION", "Store", "StoreError", "VesselRecord"]
 
 log = logging.getLogger("oceano.gcs.store")
 
@@ -101,6 +103,23 @@ CREATE TABLE IF NOT EXISTS meta (
 SURVEY_TABLE = "CREATE TABLE IF NOT EXISTS survey (id TEXT PRIMARY KEY, doc TEXT NOT NULL)"
 SURVEY_RECORD_SCHEMA = "oceano.survey-state/1"
 MAX_SURVEY_DOC = 64 * 1024 * 1024
+# Each network's link plan and which plan each of its boats acknowledged (gcs.core.durability): a
+# restarted GCS runs the plan its boats still keep to. Added like the survey table (a file
+# without it restarts with no plan, as before it existed).
+CHANNEL_TABLE = "CREATE TABLE IF NOT EXISTS channel (network INTEGER PRIMARY KEY, doc TEXT NOT NULL)"
+CHANNEL_RECORD_SCHEMA = "oceano.channel-state/1"
+MAX_CHANNEL_DOC = 1024 * 1024
+
+
+@dataclass(frozen=True)
+class ChannelRecord:
+    """A network's link plan and the plan id each of its vessels (by system id) acknowledged last."""
+
+    network: int
+    plan: ChannelPlan
+    acked: dict[int, int]
+    origin_held: tuple[int, ...] = ()  # system ids that acknowledged ``origin``
+    origin: tuple[float, float] | None = None  # the GCS's origin then (latitude, longitude, degrees)
 
 
 @dataclass(frozen=True)
@@ -182,6 +201,41 @@ def _survey_row(sid: object, doc: object) -> dict:
     return body
 
 
+def _channel_row(network: object, doc: object) -> ChannelRecord:
+    body = _json_object("doc", doc)
+    if body.get("schema") != CHANNEL_RECORD_SCHEMA or body.get("network") != network:
+        raise _Invalid(f"doc: expected schema {CHANNEL_RECORD_SCHEMA!r} and network {network!r}")
+    try:
+        net = check_network(network)
+        plan = plan_from_record(body.get("plan"))
+    except (VesselIdError, LinkPlanError) as exc:
+        raise _Invalid(str(exc)) from None
+    acked = body.get("acked")
+    if not isinstance(acked, dict) or len(acked) > 254:
+        raise _Invalid("acked: expected an object of at most 254 system id -> plan id")
+    out = {}
+    for k, v in acked.items():
+        if not (k.isdigit() and 1 <= int(k) <= 254):
+            raise _Invalid(f"acked: system id {k!r}: expected 1..254")
+        out[int(k)] = _int(f"acked[{k}]", v, 1, MAX_PATH_ID)
+    held, origin = body.get("origin_held", []), body.get("origin")
+    if not (isinstance(held, list) and len(held) <= 254):
+        raise _Invalid("origin_held: expected a list of at most 254 system ids")
+    held = tuple(_int("origin_held", s, 1, 254) for s in held)
+    if origin is not None and not (isinstance(origin, list) and len(origin) == 2 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in origin)
+            and abs(origin[0]) <= 90 and abs(origin[1]) <= 180):
+        raise _Invalid(f"origin = {origin!r}: expected [latitude, longitude] in degrees")
+    return ChannelRecord(net, plan, out, held, None if origin is None else (float(origin[0]), float(origin[1])))
+
+
+def channel_doc(record: ChannelRecord) -> dict:
+    """The JSON object a :class:`ChannelRecord` is stored as."""
+    return {"schema": CHANNEL_RECORD_SCHEMA, "network": record.network, "plan": plan_record(record.plan),
+            "acked": {str(s): p for s, p in sorted(record.acked.items())}, "origin_held": list(record.origin_held),
+            "origin": None if record.origin is None else list(record.origin)}
+
+
 class Store:
     """The GCS's SQLite state file, checked when opened (see the module docstring).
 
@@ -211,6 +265,7 @@ class Store:
         self._rejected_logged: dict[int, str] = {}
         self._db: sqlite3.Connection | None = None
         self._surveys: dict[str, dict] = {}
+        self._channels: list[ChannelRecord] = []
         try:
             self._records = self._open_checked()
         except StoreError as exc:
@@ -271,6 +326,9 @@ class Store:
             self._db.execute(SURVEY_TABLE)
             self._check_columns({"survey": ("id", "doc")})
             self._surveys = self._read_surveys()
+            self._db.execute(CHANNEL_TABLE)
+            self._check_columns({"channel": ("network", "doc")})
+            self._channels = self._read_channels()
             return self._read_rows()
         except sqlite3.Error as exc:
             raise self._fail(str(exc)) from exc
@@ -347,6 +405,16 @@ class Store:
                 raise self._fail(f"table survey, row {rowid} (survey {sid!r}): {exc}") from None
         return out
 
+    def _read_channels(self) -> list[ChannelRecord]:
+        assert self._db is not None
+        out = []
+        for rowid, net, doc in self._db.execute("SELECT rowid, network, doc FROM channel ORDER BY network"):
+            try:
+                out.append(_channel_row(net, doc if isinstance(doc, str) and len(doc) <= MAX_CHANNEL_DOC else None))
+            except _Invalid as exc:
+                raise self._fail(f"table channel, row {rowid} (network {net!r}): {exc}") from None
+        return out
+
     def _seed_mark(self) -> int:
         # What the boats hold is unknown: any id but the 1 every fresh start gives is likelier new.
         return 1 + int(self._wall()) % MAX_PATH_ID
@@ -382,6 +450,36 @@ class Store:
     def surveys(self) -> dict[str, dict]:
         """The survey records stored (id → record), as checked when the store was opened."""
         return dict(self._surveys)
+
+    def channels(self) -> list[ChannelRecord]:
+        """Each network's link plan stored, as checked when the store was opened."""
+        return list(self._channels)
+
+    def save_channels(self, records: Iterable[ChannelRecord]) -> None:
+        """Write these networks' plans in one transaction (a record that would not load is not
+        written, counted in ``rejected``). Raises :class:`StoreError` when the file cannot be written."""
+        rows = []
+        for r in records:
+            text = json.dumps(channel_doc(r), separators=(",", ":"))
+            try:
+                _channel_row(r.network, text)
+            except _Invalid as exc:
+                self.rejected += 1
+                self.last_error = f"network {r.network} plan not saved: {exc}"
+                log.error("state DB %s: %s", self.path, self.last_error)
+                continue
+            rows.append((r.network, text))
+        if not rows:
+            return
+        db = self._connection()
+        try:
+            db.execute("BEGIN")
+            db.executemany("INSERT OR REPLACE INTO channel(network, doc) VALUES (?, ?)", rows)
+            db.execute("COMMIT")
+        except sqlite3.Error as exc:
+            self._rollback()
+            raise self._save_failed(exc) from exc
+        self.writes += 1
 
     def save_surveys(self, docs: dict[str, dict]) -> None:
         """Write these survey records in one transaction; a record that would not load is not

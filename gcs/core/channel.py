@@ -7,6 +7,15 @@ registry on it (``members``), the plan and its id, the traffic it was planned fo
 of its cycle, where the next uplink round robin starts, and when it last asked and got a
 replan. It is sans-IO and takes the time from its caller, like :class:`gcs.registry.Registry`;
 the core (:class:`gcs.core.GcsCore`) holds one per network and does the planning and sending.
+
+A restarted GCS takes its plan back from the state DB (:meth:`Channel.restore`), but not the
+phase of its cycle: its clock and its first tick are its own. The boats keep to the old phase
+(each times its slot from the last beacon it heard) until they hear a beacon again, so a beacon
+sent at a phase of its own lands in their slots: collided, unheard, and the boats never re-phase
+(4 boats at 5 % loss: 210 collisions and 26 s to the last boat found, as the plan timed out).
+Instead the channel listens first (:data:`PHASE_LISTEN_CYCLES` at most) and adopts the phase
+the boats keep, from the first frames heard in their slots (:meth:`heard_in_slot`): its first
+beacon comes where they expect one, and every boat that hears it keeps its slot.
 """
 
 from __future__ import annotations
@@ -17,7 +26,7 @@ from typing import TypeVar
 
 from dialect.stream import Encoder
 
-from ..linkplan import ChannelPlan
+from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import VesselRecord
 from ..vessel_id import STRIDE
 
@@ -29,6 +38,13 @@ REPLAN_MIN_INTERVAL_S = 0.25
 #: slot by itself (:attr:`simulator.vehicle.config.VehicleConfig.plan_timeout_s`).
 RELEASED_LISTED_S = 120.0
 MAX_RELEASED_LISTED = 16
+#: A restored channel listens this many of its cycles at most for the phase its boats keep, then
+#: starts on its own (the boats may have dropped their slots, or be out of range).
+PHASE_LISTEN_CYCLES = 2.0
+#: Estimates of the cycle's start from frames heard in their slots may agree to within this (s):
+#: each is late by its sender's lateness and the link's latency, so the earliest is kept; one
+#: further off is a boat that does not keep this phase (it gave its slot up) and is ignored.
+PHASE_AGREE_S = 0.1
 
 T = TypeVar("T")
 
@@ -50,6 +66,10 @@ class Channel:
         self.cycles = 0  # cycles run: the join window is offered every few
         self.released_at: dict[int, float] = {}  # system id -> when its slot was released (listed in windows)
         self.cycle_start_s: float | None = None  # of the cycle :meth:`cycle_due` last started
+        self.listen_until_s: float | None = None  # restored: the boats' phase is listened for until then
+        self.phase_s: float | None = None  # restored: a cycle start of the boats' phase, as heard
+        self._phase_heard_s = 0.0  # when the first estimate of it was heard
+        self.phase_adopted: bool | None = None  # restored: whether the boats' phase was taken (None: not restored)
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:
@@ -93,6 +113,49 @@ class Channel:
         if self.next_cycle_s is None:
             self.next_cycle_s = now_s
 
+    def restore(self, plan: ChannelPlan, now_s: float) -> None:
+        """Run ``plan`` again (a previous run's, kept in the state DB), at the phase the boats keep:
+        nothing is sent before it is heard (:meth:`heard_in_slot`) or :data:`PHASE_LISTEN_CYCLES`
+        have gone by."""
+        self.plan, self.plan_id = plan, plan.plan_id
+        self.plan_key = tuple((s.sysid, "oceano") for s in plan.slots)
+        self.next_cycle_s = None
+        self.listen_until_s = now_s + PHASE_LISTEN_CYCLES * plan.cycle_s
+        self.phase_s, self.phase_adopted = None, False
+
+    def heard_in_slot(self, sysid: int, nbytes: int, now_s: float) -> None:
+        """While listening: a slot's frame of ``sysid`` ended at ``now_s``, ``nbytes`` into its
+        datagram. The boat began its slot ``slot.start_s`` after the end of the beacon it heard,
+        so that beacon began the frames' and the beacon's airtime before that."""
+        plan = self.plan
+        slot = plan.slot_of(sysid) if self.listen_until_s is not None and plan is not None else None
+        if slot is None:
+            return
+        beacon = HEARTBEAT_BYTES + (SIGNATURE_BYTES if self.encoder.signing_key is not None else 0)
+        cycle_start_s = now_s - (nbytes + beacon) / plan.bytes_per_s - slot.start_s
+        if self.phase_s is None:
+            self.phase_s, self._phase_heard_s = cycle_start_s, now_s
+            return
+        c = self.plan.cycle_s
+        d = (cycle_start_s - self.phase_s + c / 2) % c - c / 2  # the nearest cycle start of that phase
+        if -PHASE_AGREE_S < d < 0:
+            self.phase_s += d
+
+    def _listened(self, now_s: float) -> bool:
+        """While listening, whether the first cycle starts now (it is then scheduled)."""
+        c = self.plan.cycle_s
+        if self.phase_s is not None:
+            first = self.phase_s + c * max(1, math.ceil((self._phase_heard_s - self.phase_s) / c))
+            if now_s < first:
+                return False
+            self.next_cycle_s, self.phase_adopted = first, True
+        elif now_s < self.listen_until_s:
+            return False
+        else:
+            self.next_cycle_s = now_s  # nobody heard in a slot: start at a phase of our own
+        self.listen_until_s = None
+        return True
+
     def released(self, records: Mapping[int, VesselRecord], now_s: float, keep_s: float) -> bool:
         """Whether a vessel of the plan has been silent for ``keep_s`` (or forgotten).
 
@@ -110,6 +173,8 @@ class Channel:
     def cycle_due(self, now_s: float) -> bool:
         """Whether a cycle starts now; if so the next is scheduled, keeping the cycle's phase
         and skipping whole cycles if the caller was late."""
+        if self.listen_until_s is not None and self.plan is not None and not self._listened(now_s):
+            return False
         due = self.next_cycle_s
         if self.plan is None or due is None or now_s < due:
             return False
@@ -135,9 +200,10 @@ class Channel:
         seen: dict[tuple[str, str], tuple[str, object]] = {}
         for vid in self.members:
             r = records[vid]
-            if r.kind == "oceano" and not r.lost:
+            if r.kind == "oceano" and not r.lost and r.heard:  # (one not yet heard has no address)
                 seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
         return list(seen.values())
 
 
-__all__ = ["Channel", "MAX_RELEASED_LISTED", "RELEASED_LISTED_S", "REPLAN_MIN_INTERVAL_S"]
+__all__ = ["Channel", "MAX_RELEASED_LISTED", "PHASE_AGREE_S", "PHASE_LISTEN_CYCLES", "RELEASED_LISTED_S",
+           "REPLAN_MIN_INTERVAL_S"]

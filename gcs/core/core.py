@@ -88,6 +88,7 @@ class GcsCore(Replanning):
         self._link_due: list[tuple[float, int]] = []  # heap of (next link report s, vessel id)
         self._pending: dict[int, list[dm.VesselSample]] = {}
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
+        self.dirty_channels: set[int] = set()  # networks whose plan or its acknowledgements did
         self._standard_seq: dict[int, int] = {}
         self.stats = {"frames": 0, "bad_frames": 0, "garbage_bytes": 0, "flood_bytes": 0, "samples": 0, "decode_errors": 0,
                       "uplink_bytes": 0, "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0,
@@ -165,8 +166,10 @@ class GcsCore(Replanning):
     def handle(self, link: str, addr: object, frames: list[Frame], now_s: float) -> list[Action]:
         """Process verified frames from one link; samples wait for :meth:`flush`."""
         actions: list[Action] = []
+        nbytes = 0
         for frame in frames:
-            self._frame(link, addr, frame, now_s, self._pending, actions)
+            nbytes += len(frame.raw)
+            self._frame(link, addr, frame, now_s, self._pending, actions, nbytes)
         return actions
 
     def flush(self) -> list[Action]:
@@ -243,7 +246,8 @@ class GcsCore(Replanning):
                 return None
         return vid
 
-    def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list) -> None:
+    def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list,
+               nbytes: int = 0) -> None:
         msg = f.message
         msgid = f.msgid
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mav.MAV_TYPE_GCS and f.sysid != 0:
@@ -272,6 +276,9 @@ class GcsCore(Replanning):
                 self._heartbeat_in_slot(v, now_s)
             elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH,
                            mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY):
+                ch = self.channel(v.network)
+                if ch.listen_until_s is not None and ch.plan is not None and v.plan_id_acked == ch.plan.plan_id:
+                    ch.heard_in_slot(v.sysid, nbytes, now_s)  # a restored plan: the phase its boats keep
                 if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
                     value = dm.Telemetry.from_mavlink(msg, self._steps)
                     if downlink.apply_status(v, value, now_s):
@@ -300,6 +307,8 @@ class GcsCore(Replanning):
                 for item in v.setup:
                     if item.msgid == ack.msgid and item.ref == ack.ref:
                         item.done = True
+                        self.dirty_channels.add(v.network)
+                        v.origin_held |= ack.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN
                         if ack.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
                             v.plan_id_acked = ack.ref
                             v.plan_acked = item.message
@@ -313,6 +322,7 @@ class GcsCore(Replanning):
                 if msg.target_system == 0 and not self._same_origin(origin):
                     self._queue_origin(v)
                 elif msg.target_system == 0:  # it holds ours already: one setup frame less to send
+                    v.origin_held = True
                     v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_ORIGIN]
             elif msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
                 if v.commands is not None and v.commands.on_ack(msg.command, msg.result):
@@ -362,7 +372,8 @@ class GcsCore(Replanning):
                 return out
             if v.commands is None:
                 v.commands = CommandUplink(v.sysid, timing=self.config.timing)
-            self._queue_origin(v)
+            if not v.origin_held:  # (a restored vessel that acknowledged ours holds it)
+                self._queue_origin(v)
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
             # Joining: silent until its slot comes; nothing is declared lost meanwhile.
             self.registry.hold(ev.vid, now_s + JOIN_GRACE_CYCLES * max(self.config.cycle_s, ch.plan.cycle_s if ch.plan else 0))
@@ -370,7 +381,7 @@ class GcsCore(Replanning):
                 # at the next flush or tick: a fleet appearing at once is planned once, not
                 # once per vessel (a thousand replans of 250-vessel networks took a second)
                 ch.ask_replan(now_s)
-            else:
+            elif v.plan_id_acked != ch.plan.plan_id:  # (restored: it holds it; if it dropped it, it beats)
                 self._queue_plan(v)  # it kept its slot; it may have rebooted and forgotten it
             return out
         if isinstance(ev, VesselLost):
@@ -467,7 +478,7 @@ class GcsCore(Replanning):
         # sends in the slot it had (into another vessel's, both unheard), and it can keep to
         # the new one only once it holds it (the 12-boat demo's cascade of lost vessels).
         vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members))
-                   if v is not None and v.oceano
+                   if v is not None and v.oceano and records[v.vid].heard
                    and (not records[v.vid].lost or (plan is not None and plan.slot_of(v.sysid) is not None
                                                     and v.plan_id_acked != plan.plan_id))]
         c = self.config
@@ -625,14 +636,24 @@ class GcsCore(Replanning):
         """Durable records of these vessels (see :mod:`gcs.store`)."""
         return durability.snapshot([self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload)
 
-    def restore(self, records: Iterable) -> list[Action]:
-        """Take back what a previous run stored: missions resume where the vessels had got to."""
+    def restore(self, records: Iterable, channels: Iterable = (), now_s: float = 0.0) -> list[Action]:
+        """Take back what a previous run stored: missions resume where the vessels had got to, and
+        each network's plan (:mod:`gcs.core.durability`) at the phase its boats keep."""
         actions: list[Action] = []
         for r in records:
             v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
             self.path_id_floor(r.next_path_id)
             actions += durability.restore(v, r, self.config)
+        for c in channels:
+            actions += durability.restore_channel(self.channel(c.network), c, self.vessels, self.registry, now_s,
+                                                  self.config.origin)
+        self._follow_cycle()
         return actions
+
+    def take_dirty_channels(self) -> list:
+        """Durable records of the networks whose plan or its acknowledgements changed since the last call."""
+        dirty, self.dirty_channels = sorted(self.dirty_channels & set(self.channels)), set()
+        return [r for n in dirty if (r := durability.channel_record(self.channels[n], self.vessels, self.config.origin))]
 
     def latest(self) -> Iterable[Publish]:
         """The latest state and path of every vessel (for a restart or a late console)."""
@@ -655,7 +676,7 @@ class GcsCore(Replanning):
     def is_lost(self, vid: int) -> bool:
         """Whether vessel ``vid`` is silent (or not in the registry)."""
         rec = self.registry.vessels.get(vid)
-        return rec.lost if rec else True
+        return rec.lost or not rec.heard if rec else True
 
     def mark_dirty(self, vids: Iterable[int]) -> None:
         """These vessels' durable state changed (their progress moved outside the core)."""

@@ -7,16 +7,29 @@ payload). The mission writes and reads its own part (:class:`gcs.core.mission.Mi
 boat's standard missions alike, where each had got to. These functions change only the
 vessels they are given; the core (:meth:`gcs.core.GcsCore.snapshot` and ``restore``) chooses
 which and keeps the fleet's path-id counter.
+
+A network's durable record (:class:`gcs.store.ChannelRecord`) is its link plan and the plan id
+each of its vessels acknowledged, with the origin they hold: a restarted GCS runs the same plan
+(:meth:`gcs.core.channel.Channel.restore`), sends no boat a plan or an origin it holds, and
+takes each restored vessel back as *not yet heard* (:meth:`gcs.registry.Registry.restore`): in
+its slot, not lost before :data:`RESTORE_GRACE_CYCLES` cycles, found by its first frame.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from ..store import VesselRecord
+from ..registry import Registry
+from ..store import ChannelRecord, VesselRecord
+from ..vessel_id import STRIDE
+from .channel import PHASE_LISTEN_CYCLES, Channel
 from ..uplink import CommandUplink
 from .mission import mission_type
 from .model import Action, CoreConfig, Notice, Publish, Vessel
+
+#: A restored vessel is not declared lost before this many cycles after the restart (the listen
+#: for the boats' phase and the cycles after the first beacon): silent for that long, it is lost.
+RESTORE_GRACE_CYCLES = PHASE_LISTEN_CYCLES + 3
 
 
 def snapshot(vessels: Iterable[Vessel], state_payload: Callable[[Vessel], dict]) -> list[VesselRecord]:
@@ -49,4 +62,40 @@ def restore(v: Vessel, r: VesselRecord, config: CoreConfig) -> list[Action]:
     return actions
 
 
-__all__ = ["restore", "snapshot"]
+def channel_record(ch: Channel, vessels: dict[int, Vessel], origin) -> ChannelRecord | None:
+    """The durable record of ``ch`` (None without a plan): its plan, and of its vessels the plan id
+    each acknowledged (an origin acknowledged is ``origin_held``)."""
+    if ch.plan is None:
+        return None
+    base = ch.network * STRIDE
+    acked = {s.sysid: v.plan_id_acked for s in ch.plan.slots
+             if (v := vessels.get(base + s.sysid)) is not None and v.plan_id_acked >= 1}
+    held = tuple(sorted(s.sysid for s in ch.plan.slots
+                        if (v := vessels.get(base + s.sysid)) is not None and v.origin_held))
+    return ChannelRecord(ch.network, ch.plan, acked, held, (origin.lat_deg, origin.lon_deg))
+
+
+def restore_channel(ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], registry: Registry,
+                    now_s: float, origin) -> list[Action]:
+    """Take ``ch``'s plan back from ``r``: the vessels of its slots keep them, unheard yet; those
+    that held ``origin`` (the GCS's now) are not sent it again."""
+    ch.restore(r.plan, now_s)
+    grace = now_s + RESTORE_GRACE_CYCLES * r.plan.cycle_s
+    base = ch.network * STRIDE
+    for slot in r.plan.slots:
+        vid = base + slot.sysid
+        v = vessels.setdefault(vid, Vessel(vid))
+        if not v.oceano:
+            continue
+        if r.acked.get(slot.sysid) == r.plan.plan_id:
+            v.plan_id_acked, v.plan_acked = r.plan.plan_id, r.plan.message_for(slot.sysid)
+        v.origin_held = slot.sysid in r.origin_held and r.origin is not None and all(
+            abs(a - b) < 1e-6 for a, b in zip(r.origin, (origin.lat_deg, origin.lon_deg)))
+        registry.restore(vid, v.kind, now_s, grace)
+        ch.members.add(vid)
+    where = f" on network {ch.network}" if ch.network else ""
+    return [Notice("info", f"link plan {r.plan.plan_id}{where} restored: {len(r.plan.slots)} vessels, "
+                           f"{r.plan.cycle_s:g} s cycle; listening for the boats' phase")]
+
+
+__all__ = ["RESTORE_GRACE_CYCLES", "channel_record", "restore", "restore_channel", "snapshot"]

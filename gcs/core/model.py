@@ -160,6 +160,7 @@ class Vessel:
     plan_id_acked: int = -1
     plan_acked: object = None  # the OCEANO_LINK_PLAN (dialect LinkPlan) it acknowledged last
     plan_acked_s: float = -math.inf  # when (s)
+    origin_held: bool = False  # it acknowledged (or reported) the GCS's origin
     join_s: float | None = None  # from its first frame to its first slot confirmed (s)
     ages: object = None  # gcs.core.downlink.SampleAges of its oceano samples, once it sends some
     reached: int = -1

@@ -114,6 +114,12 @@ class Replanning:
                             order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
                             join_minislot_s=self.join_minislot_s(network))
 
+    def _follow_cycle(self) -> None:
+        """The lost timeout follows the longest cycle (a vessel speaks once a cycle)."""
+        if self.plans:
+            self.registry.lost_after_s = lost_timeout_s(self.config.lost_after_s, self.config.cycle_s,
+                                                        max(p.cycle_s for p in self.plans.values()))
+
     def join_minislot_s(self, network: int) -> float:
         """A join window's minislot on ``network`` (s): the configured one, and the airtime of a
         signature where the GCS signs (its boats' requests are signed then, 13 B longer)."""
@@ -136,9 +142,8 @@ class Replanning:
         before = {s.sysid for s in ch.plan.slots} if ch.plan is not None else set()
         ch.release([s for s in before if plan.slot_of(s) is None], [s.sysid for s in plan.slots], now_s)
         ch.install(plan, now_s)
-        # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
-        self.registry.lost_after_s = lost_timeout_s(self.config.lost_after_s, self.config.cycle_s,
-                                                    max(p.cycle_s for p in self.plans.values()))
+        self.dirty_channels.add(network)
+        self._follow_cycle()
         for slot in plan.slots:
             v = self.vessels[network * STRIDE + slot.sysid]
             if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
