@@ -168,7 +168,7 @@ class GcsService:
             # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside file.
             self.core.path_id_floor(self._store.next_path_id_floor())
             # (with each network's plan: the boats keep their slots, at the phase they keep)
-            self._execute(self.core.restore(records, self._store.channels(), self.clock()))
+            self._execute(self.core.restore(records, self._store.channels()))
             self._assigned.update(r.vid for r in records if r.path is not None)
             self._finished_said.update(self._finished_paths())  # said in the run that saw them end
             self.survey.restore()

@@ -24,6 +24,8 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TypeVar
 
+import numpy as np
+
 from dialect.stream import Encoder
 
 from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
@@ -41,10 +43,25 @@ MAX_RELEASED_LISTED = 16
 #: A restored channel listens this many of its cycles at most for the phase its boats keep, then
 #: starts on its own (the boats may have dropped their slots, or be out of range).
 PHASE_LISTEN_CYCLES = 2.0
-#: Estimates of the cycle's start from frames heard in their slots may agree to within this (s):
-#: each is late by its sender's lateness and the link's latency, so the earliest is kept; one
-#: further off is a boat that does not keep this phase (it gave its slot up) and is ignored.
-PHASE_AGREE_S = 0.1
+#: Estimates of the cycle's start from frames heard in their slots agree to within this share of
+#: the cycle: each is late by its sender's lateness, the link's latency and our event loop's (on a
+#: loaded machine at 2x, arrivals spread over a third of the cycle).
+PHASE_SPREAD = 0.35
+MAX_PHASE_ESTIMATES = 256
+
+
+def boats_phase(starts_s: Sequence[float], cycle_s: float, spread: float = PHASE_SPREAD) -> float:
+    """The cycle start most of ``starts_s`` agree on: the earliest of the largest group of them
+    within ``spread`` of a cycle after it (each estimate is late, never early, by its delays; one far
+    off is a boat that gave its slot up and sends freely). Compared modulo ``cycle_s``; returns
+    one of ``starts_s``."""
+    phases = np.mod(np.asarray(starts_s, float), cycle_s)
+    ahead = np.mod(phases[None, :] - phases[:, None], cycle_s)  # [i, j]: how far j lies after i
+    counts = (ahead <= spread * cycle_s).sum(axis=1)
+    best = np.flatnonzero(counts == counts.max())
+    # of groups as large, the one whose estimates lie closest together
+    tight = [ahead[i][ahead[i] <= spread * cycle_s].max() for i in best]
+    return float(starts_s[int(best[int(np.argmin(tight))])])
 
 T = TypeVar("T")
 
@@ -68,7 +85,8 @@ class Channel:
         self.cycle_start_s: float | None = None  # of the cycle :meth:`cycle_due` last started
         self.listen_until_s: float | None = None  # restored: the boats' phase is listened for until then
         self.phase_s: float | None = None  # restored: a cycle start of the boats' phase, as heard
-        self._phase_heard_s = 0.0  # when the first estimate of it was heard
+        self._phases: list[float] = []  # restored: the cycle starts the frames heard in slots imply
+        self._phase_heard_s = 0.0  # when the first of them was heard
         self.phase_adopted: bool | None = None  # restored: whether the boats' phase was taken (None: not restored)
 
     # ---------------------------------------------------------------- replanning
@@ -113,14 +131,15 @@ class Channel:
         if self.next_cycle_s is None:
             self.next_cycle_s = now_s
 
-    def restore(self, plan: ChannelPlan, now_s: float) -> None:
+    def restore(self, plan: ChannelPlan) -> None:
         """Run ``plan`` again (a previous run's, kept in the state DB), at the phase the boats keep:
         nothing is sent before it is heard (:meth:`heard_in_slot`) or :data:`PHASE_LISTEN_CYCLES`
-        have gone by."""
+        have gone by since the first :meth:`cycle_due` (a process takes a while from reading its
+        state to running: 1 s of wall time, 5 cycles of a GCS 5x faster)."""
         self.plan, self.plan_id = plan, plan.plan_id
         self.plan_key = tuple((s.sysid, "oceano") for s in plan.slots)
         self.next_cycle_s = None
-        self.listen_until_s = now_s + PHASE_LISTEN_CYCLES * plan.cycle_s
+        self.listen_until_s = math.inf  # from the first cycle_due
         self.phase_s, self.phase_adopted = None, False
 
     def heard_in_slot(self, sysid: int, nbytes: int, now_s: float) -> None:
@@ -129,26 +148,25 @@ class Channel:
         so that beacon began the frames' and the beacon's airtime before that."""
         plan = self.plan
         slot = plan.slot_of(sysid) if self.listen_until_s is not None and plan is not None else None
-        if slot is None:
+        if slot is None or len(self._phases) >= MAX_PHASE_ESTIMATES:
             return
         beacon = HEARTBEAT_BYTES + (SIGNATURE_BYTES if self.encoder.signing_key is not None else 0)
-        cycle_start_s = now_s - (nbytes + beacon) / plan.bytes_per_s - slot.start_s
-        if self.phase_s is None:
-            self.phase_s, self._phase_heard_s = cycle_start_s, now_s
-            return
-        c = self.plan.cycle_s
-        d = (cycle_start_s - self.phase_s + c / 2) % c - c / 2  # the nearest cycle start of that phase
-        if -PHASE_AGREE_S < d < 0:
-            self.phase_s += d
+        self._phases.append(now_s - (nbytes + beacon) / plan.bytes_per_s - slot.start_s)
+        if len(self._phases) == 1:
+            self._phase_heard_s = now_s
 
     def _listened(self, now_s: float) -> bool:
-        """While listening, whether the first cycle starts now (it is then scheduled)."""
+        """While listening, whether the first cycle starts now (it is then scheduled): a cycle after
+        the first frame heard in a slot (every boat has been heard once), at the phase they keep."""
         c = self.plan.cycle_s
-        if self.phase_s is not None:
-            first = self.phase_s + c * max(1, math.ceil((self._phase_heard_s - self.phase_s) / c))
-            if now_s < first:
+        if self.listen_until_s == math.inf:
+            self.listen_until_s = now_s + PHASE_LISTEN_CYCLES * c
+        if self._phases:
+            if now_s < self._phase_heard_s + c:
                 return False
-            self.next_cycle_s, self.phase_adopted = first, True
+            self.phase_s = boats_phase(self._phases, c)
+            self.next_cycle_s = self.phase_s + c * math.ceil((now_s - self.phase_s) / c)
+            self.phase_adopted = True
         elif now_s < self.listen_until_s:
             return False
         else:
@@ -205,5 +223,5 @@ class Channel:
         return list(seen.values())
 
 
-__all__ = ["Channel", "MAX_RELEASED_LISTED", "PHASE_AGREE_S", "PHASE_LISTEN_CYCLES", "RELEASED_LISTED_S",
+__all__ = ["Channel", "MAX_RELEASED_LISTED", "PHASE_LISTEN_CYCLES", "PHASE_SPREAD", "boats_phase", "RELEASED_LISTED_S",
            "REPLAN_MIN_INTERVAL_S"]

@@ -451,6 +451,8 @@ class GcsCore(Replanning):
                 actions.extend(self._replan_pending(now_s, ch.network))  # a vessel silent for long gives its slot back
         for ch in planned:
             if ch.cycle_due(now_s):
+                if ch.cycles == 0 and ch.phase_adopted is not None:
+                    actions.append(durability.resumed(ch))  # the first cycle of a restored plan
                 if ch.replan_due is not None:  # the cycle sends the plan: make it current
                     actions.extend(self._replan_pending(now_s, ch.network))
                     # This cycle runs on the new plan: the next beacon is its cycle away. (It was
@@ -636,16 +638,17 @@ class GcsCore(Replanning):
         """Durable records of these vessels (see :mod:`gcs.store`)."""
         return durability.snapshot([self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload)
 
-    def restore(self, records: Iterable, channels: Iterable = (), now_s: float = 0.0) -> list[Action]:
+    def restore(self, records: Iterable, channels: Iterable = ()) -> list[Action]:
         """Take back what a previous run stored: missions resume where the vessels had got to, and
-        each network's plan (:mod:`gcs.core.durability`) at the phase its boats keep."""
+        each network's plan (:mod:`gcs.core.durability`) at the phase its boats keep, listened for
+        from the first :meth:`tick`."""
         actions: list[Action] = []
         for r in records:
             v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
             self.path_id_floor(r.next_path_id)
             actions += durability.restore(v, r, self.config)
         for c in channels:
-            actions += durability.restore_channel(self.channel(c.network), c, self.vessels, self.registry, now_s,
+            actions += durability.restore_channel(self.channel(c.network), c, self.vessels, self.registry,
                                                   self.config.origin)
         self._follow_cycle()
         return actions

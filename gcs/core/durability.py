@@ -69,18 +69,19 @@ def channel_record(ch: Channel, vessels: dict[int, Vessel], origin) -> ChannelRe
         return None
     base = ch.network * STRIDE
     acked = {s.sysid: v.plan_id_acked for s in ch.plan.slots
-             if (v := vessels.get(base + s.sysid)) is not None and v.plan_id_acked >= 1}
+             if (v := vessels.get(base + s.sysid)) is not None and isinstance(v.plan_id_acked, int)
+             and v.plan_id_acked >= 1}  # (None: it gave its slot up and beat for a new one)
     held = tuple(sorted(s.sysid for s in ch.plan.slots
                         if (v := vessels.get(base + s.sysid)) is not None and v.origin_held))
     return ChannelRecord(ch.network, ch.plan, acked, held, (origin.lat_deg, origin.lon_deg))
 
 
 def restore_channel(ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], registry: Registry,
-                    now_s: float, origin) -> list[Action]:
+                    origin) -> list[Action]:
     """Take ``ch``'s plan back from ``r``: the vessels of its slots keep them, unheard yet; those
     that held ``origin`` (the GCS's now) are not sent it again."""
-    ch.restore(r.plan, now_s)
-    grace = now_s + RESTORE_GRACE_CYCLES * r.plan.cycle_s
+    ch.restore(r.plan)
+    grace = RESTORE_GRACE_CYCLES * r.plan.cycle_s
     base = ch.network * STRIDE
     for slot in r.plan.slots:
         vid = base + slot.sysid
@@ -91,11 +92,18 @@ def restore_channel(ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], r
             v.plan_id_acked, v.plan_acked = r.plan.plan_id, r.plan.message_for(slot.sysid)
         v.origin_held = slot.sysid in r.origin_held and r.origin is not None and all(
             abs(a - b) < 1e-6 for a, b in zip(r.origin, (origin.lat_deg, origin.lon_deg)))
-        registry.restore(vid, v.kind, now_s, grace)
+        registry.restore(vid, v.kind, grace)
         ch.members.add(vid)
     where = f" on network {ch.network}" if ch.network else ""
     return [Notice("info", f"link plan {r.plan.plan_id}{where} restored: {len(r.plan.slots)} vessels, "
                            f"{r.plan.cycle_s:g} s cycle; listening for the boats' phase")]
 
 
-__all__ = ["RESTORE_GRACE_CYCLES", "channel_record", "restore", "restore_channel", "snapshot"]
+def resumed(ch: Channel) -> Notice:
+    """What the first cycle of a restored channel says: whether it took the boats' phase."""
+    where = f" on network {ch.network}" if ch.network else ""
+    how = "at the boats' phase" if ch.phase_adopted else "at a phase of its own (no boat heard in its slot)"
+    return Notice("info", f"link plan {ch.plan_id}{where}: cycles resumed {how}")
+
+
+__all__ = ["RESTORE_GRACE_CYCLES", "resumed", "channel_record", "restore", "restore_channel", "snapshot"]
