@@ -142,12 +142,14 @@ class Channel:
         self.listen_until_s = math.inf  # from the first cycle_due
         self.phase_s, self.phase_adopted = None, False
 
-    def heard_in_slot(self, sysid: int, nbytes: int, now_s: float) -> None:
-        """While listening: a slot's frame of ``sysid`` ended at ``now_s``, ``nbytes`` into its
-        datagram. The boat began its slot ``slot.start_s`` after the end of the beacon it heard,
-        so that beacon began the frames' and the beacon's airtime before that."""
+    def heard_in_slot(self, sysid: int, plan_id: int | None, nbytes: int, now_s: float) -> None:
+        """While listening: a telemetry frame of ``sysid``, which holds plan ``plan_id``, ended at
+        ``now_s``, ``nbytes`` into its datagram. If that plan is ours, the boat began its slot
+        ``slot.start_s`` after the end of the beacon it heard, so that beacon began the frames'
+        and the beacon's airtime before that."""
         plan = self.plan
-        slot = plan.slot_of(sysid) if self.listen_until_s is not None and plan is not None else None
+        listening = self.listen_until_s is not None and plan is not None and plan_id == plan.plan_id
+        slot = plan.slot_of(sysid) if listening else None
         if slot is None or len(self._phases) >= MAX_PHASE_ESTIMATES:
             return
         beacon = HEARTBEAT_BYTES + (SIGNATURE_BYTES if self.encoder.signing_key is not None else 0)

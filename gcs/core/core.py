@@ -276,9 +276,7 @@ class GcsCore(Replanning):
                 self._heartbeat_in_slot(v, now_s)
             elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH,
                            mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY):
-                ch = self.channel(v.network)
-                if ch.listen_until_s is not None and ch.plan is not None and v.plan_id_acked == ch.plan.plan_id:
-                    ch.heard_in_slot(v.sysid, nbytes, now_s)  # a restored plan: the phase its boats keep
+                self.channel(v.network).heard_in_slot(v.sysid, v.plan_id_acked, nbytes, now_s)  # (restored: its phase)
                 if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
                     value = dm.Telemetry.from_mavlink(msg, self._steps)
                     if downlink.apply_status(v, value, now_s):
@@ -375,13 +373,16 @@ class GcsCore(Replanning):
             if not v.origin_held:  # (a restored vessel that acknowledged ours holds it)
                 self._queue_origin(v)
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
-            # Joining: silent until its slot comes; nothing is declared lost meanwhile.
-            self.registry.hold(ev.vid, now_s + JOIN_GRACE_CYCLES * max(self.config.cycle_s, ch.plan.cycle_s if ch.plan else 0))
+            # Joining: silent until its slot comes, not declared lost meanwhile; restored in its slot
+            # (it holds it, and beats if it dropped it), it speaks every cycle: a silence is one.
+            held = ch.plan is not None and v.plan_id_acked == ch.plan.plan_id
+            self.registry.hold(ev.vid, -math.inf if held else now_s + JOIN_GRACE_CYCLES * max(
+                self.config.cycle_s, ch.plan.cycle_s if ch.plan else 0))
             if ch.plan is None or ch.plan.slot_of(v.sysid) is None:
                 # at the next flush or tick: a fleet appearing at once is planned once, not
                 # once per vessel (a thousand replans of 250-vessel networks took a second)
                 ch.ask_replan(now_s)
-            elif v.plan_id_acked != ch.plan.plan_id:  # (restored: it holds it; if it dropped it, it beats)
+            elif not held:
                 self._queue_plan(v)  # it kept its slot; it may have rebooted and forgotten it
             return out
         if isinstance(ev, VesselLost):
@@ -639,9 +640,8 @@ class GcsCore(Replanning):
         return durability.snapshot([self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload)
 
     def restore(self, records: Iterable, channels: Iterable = ()) -> list[Action]:
-        """Take back what a previous run stored: missions resume where the vessels had got to, and
-        each network's plan (:mod:`gcs.core.durability`) at the phase its boats keep, listened for
-        from the first :meth:`tick`."""
+        """Take back what a previous run stored: missions resume where the vessels had got to, each
+        network's plan (:mod:`gcs.core.durability`) at the phase its boats keep (heard from the first tick)."""
         actions: list[Action] = []
         for r in records:
             v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
@@ -655,8 +655,8 @@ class GcsCore(Replanning):
 
     def take_dirty_channels(self) -> list:
         """Durable records of the networks whose plan or its acknowledgements changed since the last call."""
-        dirty, self.dirty_channels = sorted(self.dirty_channels & set(self.channels)), set()
-        return [r for n in dirty if (r := durability.channel_record(self.channels[n], self.vessels, self.config.origin))]
+        dirty, self.dirty_channels = self.dirty_channels, set()
+        return durability.channel_records(self, sorted(dirty))
 
     def latest(self) -> Iterable[Publish]:
         """The latest state and path of every vessel (for a restart or a late console)."""

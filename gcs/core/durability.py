@@ -76,6 +76,12 @@ def channel_record(ch: Channel, vessels: dict[int, Vessel], origin) -> ChannelRe
     return ChannelRecord(ch.network, ch.plan, acked, held, (origin.lat_deg, origin.lon_deg))
 
 
+def channel_records(core, networks: list[int]) -> list[ChannelRecord]:
+    """The durable records of ``core``'s ``networks`` that have a plan."""
+    out = [channel_record(core.channels[n], core.vessels, core.config.origin) for n in networks if n in core.channels]
+    return [r for r in out if r is not None]
+
+
 def restore_channel(ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], registry: Registry,
                     origin) -> list[Action]:
     """Take ``ch``'s plan back from ``r``: the vessels of its slots keep them, unheard yet; those
@@ -106,4 +112,4 @@ def resumed(ch: Channel) -> Notice:
     return Notice("info", f"link plan {ch.plan_id}{where}: cycles resumed {how}")
 
 
-__all__ = ["RESTORE_GRACE_CYCLES", "resumed", "channel_record", "restore", "restore_channel", "snapshot"]
+__all__ = ["RESTORE_GRACE_CYCLES", "resumed", "channel_record", "channel_records", "restore", "restore_channel", "snapshot"]
