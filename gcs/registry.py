@@ -98,7 +98,7 @@ class Registry:
         self.vessels: dict[int, VesselRecord] = {}
         self.duplicates_reported = 0
         self.duplicate_frames = 0  # frames of an id heard from a second live address
-        self._restored: dict[int, float] = {}  # restored, their grace (s) not started yet
+        self.restored: dict[int, float] = {}  # restored, their grace (s) not started (no tick yet)
 
     def forget(self, vid: int) -> None:
         self.vessels.pop(vid, None)
@@ -116,7 +116,7 @@ class Registry:
         if vid not in self.vessels:
             self.vessels[vid] = VesselRecord(vid, 0, "", None, kind, -math.inf, -math.inf, heard=False,
                                              hold_until_s=math.inf)
-            self._restored[vid] = grace_s
+            self.restored[vid] = grace_s
 
     def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
              kind: str = "oceano") -> list[RegistryEvent]:
@@ -169,11 +169,11 @@ class Registry:
         """Declare lost every vessel silent for longer than ``lost_after_s`` (checked at most
         every ``check_period_s``)."""
         events: list[RegistryEvent] = []
-        for vid, grace_s in self._restored.items():  # the first tick since they were restored
+        for vid, grace_s in self.restored.items():  # the first tick since they were restored
             if (rec := self.vessels.get(vid)) is not None and not rec.heard:
                 rec.first_seen_s = rec.last_seen_s = now_s
                 rec.hold_until_s = now_s + grace_s
-        self._restored.clear()
+        self.restored.clear()
         if now_s < self._next_check_s:
             return events
         self._next_check_s = now_s + self.check_period_s

@@ -112,4 +112,5 @@ def resumed(ch: Channel) -> Notice:
     return Notice("info", f"link plan {ch.plan_id}{where}: cycles resumed {how}")
 
 
-__all__ = ["RESTORE_GRACE_CYCLES", "resumed", "channel_record", "channel_records", "restore", "restore_channel", "snapshot"]
+__all__ = ["RESTORE_GRACE_CYCLES", "channel_record", "channel_records", "restore", "restore_channel", "resumed",
+           "snapshot"]

@@ -88,7 +88,8 @@ class Replanning:
         out: dict[int, list[VesselTraffic]] = {}
         records = self.registry.vessels
         vids = records if network is None else self.channel(network).members
-        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep):
+        # (a vessel restored before the first tick keeps its slot: its silence has not begun)
+        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep or v in self.registry.restored):
             net, sysid = divmod(vid, STRIDE)
             v = self.vessels.get(vid)
             if v is not None and not v.oceano:

@@ -113,6 +113,17 @@ def test_channel_records_round_trip_through_the_store_and_a_bad_row_names_table_
     fresh.close()
 
 
+def test_a_replan_before_the_first_tick_keeps_every_restored_slot():
+    # (a signed frame asks for one at once, before the service's loop has ticked)
+    plan = _plan()
+    core = GcsCore(CoreConfig())
+    core.restore([], [ChannelRecord(0, plan, {1: 7, 2: 7, 3: 7})])
+    core.channel(0).ask_replan(5.0)
+    core.flush()
+    assert [s.sysid for s in core.plan.slots] == [3, 1, 2]
+    assert all(core.vessels[vid].plan_id_acked == core.plan.plan_id for vid in (1, 2, 3))  # nothing to resend
+
+
 def _fleet(seed: int = 1, n: int = 4):
     cfg = CoreConfig()
     core = GcsCore(cfg)
@@ -132,11 +143,14 @@ def test_a_core_killed_mid_mission_restarts_on_its_plan_at_the_boats_phase_on_th
     for s in range(1, 5):
         core.command({"verb": "assign", "vessel": s, "start": True,
                       "waypoints": [[0.0, 20.0 * s], [240.0, 20.0 * s], [240.0, 20.0 * s + 40.0]]}, h.t_s)
-    h.run(40.0)
+    saved = {}  # what the service's store holds: each network's latest record, saved when it changed
+    for _ in range(40):
+        h.run(1.0)
+        saved.update({r.network: r for r in core.take_dirty_channels()})
     assert radio.stats.collisions == 0
     plan = core.plan
-    vessels, core.dirty_channels = core.snapshot(sorted(core.vessels)), set(core.channels)
-    channels = core.take_dirty_channels()
+    vessels, channels = core.snapshot(sorted(core.vessels)), list(saved.values())
+    assert channels[0].plan == plan and channels[0].acked == {s: plan.plan_id for s in range(1, 5)}
     held = {r.vid: r.path.held_end for r in vessels}
     h.gcs_muted = True  # killed: the boats hear nothing
     h.run(3.0)
