@@ -5,8 +5,8 @@ Keyed by vessel id (:mod:`gcs.vessel_id`: the MAVLink system id on network 0). A
 *found again* when it returns; after a longer silence (``retain_s``, default 10 min) it is
 *gone*: the caller forgets it (its slot, its bus keys, its stored rows). A vessel a restarted GCS
 takes back from its state DB (:meth:`Registry.restore`) starts *not yet heard*: neither found nor
-lost, and not lost before a grace the caller gives; its first frame finds it. Two boats configured with one system id on one network are an
-operator error: the registry reports it when one id arrives from two addresses at once, or
+lost, and not lost before a grace the caller gives; its first frame finds it. Two boats
+configured with one system id on one network are an operator error: the registry reports it when one id arrives from two addresses at once, or
 when its MAVLink sequence numbers keep running backwards (two senders interleaving behind one
 relay).
 """
@@ -114,8 +114,8 @@ class Registry:
         not declared lost for ``grace_s`` from the next :meth:`tick` (a process takes a while from
         reading its state to running) and is *found* by its first frame."""
         if vid not in self.vessels:
-            self.vessels[vid] = VesselRecord(vid, 0, "", None, kind, -math.inf, -math.inf, heard=False,
-                                             hold_until_s=math.inf)
+            # (seen at 0 s, long ago, until the first tick: a time a status reply can carry)
+            self.vessels[vid] = VesselRecord(vid, 0, "", None, kind, 0.0, 0.0, heard=False, hold_until_s=math.inf)
             self.restored[vid] = grace_s
 
     def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,

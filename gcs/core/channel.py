@@ -225,5 +225,5 @@ class Channel:
         return list(seen.values())
 
 
-__all__ = ["Channel", "MAX_RELEASED_LISTED", "PHASE_LISTEN_CYCLES", "PHASE_SPREAD", "boats_phase", "RELEASED_LISTED_S",
-           "REPLAN_MIN_INTERVAL_S"]
+__all__ = ["Channel", "MAX_RELEASED_LISTED", "PHASE_LISTEN_CYCLES", "PHASE_SPREAD", "RELEASED_LISTED_S",
+           "REPLAN_MIN_INTERVAL_S", "boats_phase"]

@@ -21,9 +21,9 @@ from collections.abc import Callable, Iterable
 
 from ..registry import Registry
 from ..store import ChannelRecord, VesselRecord
+from ..uplink import CommandUplink
 from ..vessel_id import STRIDE
 from .channel import PHASE_LISTEN_CYCLES, Channel
-from ..uplink import CommandUplink
 from .mission import mission_type
 from .model import Action, CoreConfig, Notice, Publish, Vessel
 
