@@ -24,10 +24,10 @@ from gcs.demo import free_udp_port
 from gcs.tlog import read_tlog
 from tests.procs import PY, leg_mission, oceano_process, wait_until
 
-pytestmark = pytest.mark.e2e
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(420)]
 
-SPEED = 2.0  # every process runs 2x faster than the wall clock (a GCS cycle is 0.5 s of wall time; at 5x
-#: a loaded machine misses slots of 3 boats even before the kill)
+SPEED = 1.0  # in real time: at 5x a loaded machine (load 12-24 on 2 cores) misses slots of 3 boats even
+#: before the kill, and at 2x it could not finish the missions in time
 BOATS = (1, 2, 3)
 CYCLE_S = 1.0  # the plan's cycle (GCS seconds) for 3 boats at 5 Hz
 CHECKED_CYCLES = 40  # cycles of the restarted GCS whose frames are judged
@@ -62,7 +62,7 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     missions = []
     for s in BOATS:
         f = tmp_path / f"m{s}.toml"
-        f.write_text(leg_mission((0.0, 25.0 * s), (100.0, 25.0 * s), (100.0, 25.0 * s + 30.0), name=f"boat {s}"))
+        f.write_text(leg_mission((0.0, 25.0 * s), (60.0, 25.0 * s), (60.0, 25.0 * s + 20.0), name=f"boat {s}"))
         missions += ["--mission", f"{s}:{f}"]
 
     def gcs_args(run: int) -> list[str]:
@@ -80,7 +80,7 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
             latest = _latest(tmp_path / "run1.jsonl")
             return len(latest) == len(BOATS) and all(
                 0.25 < s.get("mission", {}).get("progress", 0) < 0.6 for s in latest.values())
-        wait_until(under_way, "every mission a quarter done", [link, first, sim], timeout_s=240)
+        wait_until(under_way, "every mission a quarter done", [link, first, sim], timeout_s=120)
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         before = _latest(tmp_path / "run1.jsonl")
@@ -91,7 +91,7 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
                 latest = _latest(tmp_path / "run2.jsonl")
                 return len(latest) == len(BOATS) and all(s.get("mission", {}).get("finished")
                                                          for s in latest.values())
-            wait_until(finished, "every mission finished after the restart", [link, second, sim], timeout_s=300)
+            wait_until(finished, "every mission finished after the restart", [link, second, sim], timeout_s=150)
             second.send_signal(signal.SIGINT)
             second.wait(30)
         link.send_signal(signal.SIGINT)
@@ -100,7 +100,7 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     # The boats' frames the restarted GCS received, cycle by cycle from its first one, what is
     # missing by sequence number, and the lost declarations, printed next to the run before the
     # kill. They are not asserted here: on a machine as loaded as CI's (load 12 on 2 cores) a 2x
-    # run misses slots before the kill too (11 lost declarations in 20 s); the simulated-clock test
+    # run misses slots before the kill too (6-11 lost declarations in 20 s); the simulated-clock test
     # (tests/gcs/test_restart_restore.py) holds them to 0. Cycles are the GCS's: 1 s of GCS time,
     # 1 / SPEED s of the tlog's wall time.
     frames = [(t, f) for t, f in _frames(tmp_path / "run2.tlog") if f.sysid in BOATS]
