@@ -2,9 +2,10 @@
 
 Real processes on loopback: ``oceano sim`` (3 boats) -> ``oceano link --loss 0.05`` -> ``oceano gcs
 --state-db``. The restarted GCS must run the plan the boats keep (same plan id, their slots, their
-phase): it sends no plan and makes none, declares no vessel lost before every boat was found, and
-every mission finishes without an operator command, on the same path, with nothing the boats held
-sent again.
+phase): it sends no plan and makes none, declares no vessel lost before every boat was found,
+hears every boat in most of its first 40 cycles (the link's loss and a loaded machine's missed
+slots, not collisions), and every mission finishes without an operator command, on the same path,
+with nothing the boats held sent again.
 """
 
 from __future__ import annotations
@@ -98,11 +99,12 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
         link.wait(30)
 
     # The boats' frames the restarted GCS received, cycle by cycle from its first one, what is
-    # missing by sequence number, and the lost declarations, printed next to the run before the
-    # kill. They are not asserted here: on a machine as loaded as CI's (load 12 on 2 cores) a 2x
-    # run misses slots before the kill too (6-11 lost declarations in 20 s); the simulated-clock test
-    # (tests/gcs/test_restart_restore.py) holds them to 0. Cycles are the GCS's: 1 s of GCS time,
-    # 1 / SPEED s of the tlog's wall time.
+    # missing by sequence number, and the lost declarations, next to the run before the kill.
+    # Measured here (load 9-13 on 2 cores): each boat heard in 34-37 of the first 40 cycles, 3-13 %
+    # missing, 0 lost (1 before the kill); before the plan was restored, 2 boats were lost for 30 s
+    # and one was never heard in 150 s. The bounds leave room for a loaded machine's missed slots
+    # (the simulated-clock test, tests/gcs/test_restart_restore.py, holds them to 0). Cycles are
+    # the GCS's: 1 s of GCS time, 1 / SPEED s of the tlog's wall time.
     frames = [(t, f) for t, f in _frames(tmp_path / "run2.tlog") if f.sysid in BOATS]
     plan_acks = sum(f.msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK and f.message.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
                     for _, f in frames)
@@ -131,6 +133,9 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     assert plan_acks == 0
     found = [log2.index(f"vessel {s} found\n") for s in BOATS]
     assert all(log2.index(x) > max(found) for x in lost), log2[:3000]
+    assert len(lost) <= 2, lost
+    for s in BOATS:
+        assert len(heard[s]) >= 0.6 * CHECKED_CYCLES and loss[s] <= 0.3, (s, len(heard[s]), loss[s])
     summary = json.loads((tmp_path / "summary2.json").read_text())
     assert summary["link_plans"]["0"]["plan_id"] == int(plans1[-1][0])
     assert summary["core"].get("rejoins", 0) == 0
