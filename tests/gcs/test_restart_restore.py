@@ -12,7 +12,9 @@ import sqlite3
 
 import pytest
 
-from dialect.stream import Encoder
+from dialect._generated import oceano as mav
+from dialect.modes import RoverMode
+from dialect.stream import Encoder, FrameParser
 from gcs.core import CoreConfig, GcsCore, Notice, Send
 from gcs.core.channel import PHASE_LISTEN_CYCLES, Channel, boats_phase
 from gcs.errors import LinkPlanError, StoreError
@@ -134,10 +136,13 @@ def _fleet(seed: int = 1, n: int = 4):
 
 def test_a_core_killed_mid_mission_restarts_on_its_plan_at_the_boats_phase_on_the_sim_clock():
     """4 boats at 5 % loss: the GCS dies mid-mission (its records as the state DB last had them),
-    the boats sail on for 3 s, a new core restores them: its first beacon lands at their phase,
-    nothing collides, nobody is lost, no plan or origin is sent again, and every mission ends with
-    nothing the boats held sent twice. (A restore without the plan, as before, had 210 collisions
-    in the minute after and found the last boat 26 s later: benchmarks/restart.py.)"""
+    the boats sail on for 8 s (their GCS-loss failsafe fires at 5 s: each finishes what it holds
+    and keeps station, still in AUTO), a new core restores them: its first beacon lands at their
+    phase, nothing collides, nobody is lost, no plan or origin is sent again, and every mission
+    ends with nothing the boats held sent twice, without an operator command. Boat 4, which its
+    operator put in HOLD before the kill, stays in HOLD: a failsafe's hold is the boat's (its mode
+    stays AUTO, its windows resume it), an operator's is a mode, and a restart sends no mode. (A
+    restore without the plan, as before, had 249 collisions in the minute after: benchmarks/restart.py.)"""
     cfg, core, sim, radio, h = _fleet()
     h.run(15.0)
     for s in range(1, 5):
@@ -149,11 +154,18 @@ def test_a_core_killed_mid_mission_restarts_on_its_plan_at_the_boats_phase_on_th
         saved.update({r.network: r for r in core.take_dirty_channels()})
     assert radio.stats.collisions == 0
     plan = core.plan
-    vessels, channels = core.snapshot(sorted(core.vessels)), list(saved.values())
+    channels = list(saved.values())
     assert channels[0].plan == plan and channels[0].acked == {s: plan.plan_id for s in range(1, 5)}
+    core.command({"verb": "hold", "vessel": 4}, h.t_s)
+    h.run(3.0)
+    assert sim.cores[3].helm.mode == RoverMode.HOLD
+    saved.update({r.network: r for r in core.take_dirty_channels()})
+    vessels = core.snapshot(sorted(core.vessels))
     held = {r.vid: r.path.held_end for r in vessels}
     h.gcs_muted = True  # killed: the boats hear nothing
-    h.run(3.0)
+    h.run(8.0)
+    assert all(c.follower.failsafe for c in sim.cores)
+    assert [c.helm.mode for c in sim.cores] == [RoverMode.AUTO] * 3 + [RoverMode.HOLD]
     new = GcsCore(cfg)
     new.add_link("radio", datagram=True)
     notes = new.restore(vessels, channels)
@@ -171,17 +183,16 @@ def test_a_core_killed_mid_mission_restarts_on_its_plan_at_the_boats_phase_on_th
     h.run(2 * plan.cycle_s)  # two cycles after its first beacon: every boat heard, in its slot
     assert all(new.registry.vessels[vid].heard and first_beacon <= new.registry.vessels[vid].last_seen_s
                for vid in range(1, 5))
-    while h.t_s < restarted + 200.0 and not all(v.path.finished for v in new.vessels.values()):
+    while h.t_s < restarted + 200.0 and not all(new.vessels[vid].path.finished for vid in (1, 2, 3)):
         h.run(1.0)
     assert radio.stats.collisions == 0
     assert not [e for e in events if " lost" in e or re.search(r"link plan \d+: \d+ vessels", e)], events
     assert new.plan == plan and new.stats.get("rejoins", 0) == 0
-    from dialect._generated import oceano as mav
-    from dialect.stream import FrameParser
-
     parser = FrameParser(datagram=True)
     msgids = {e.msgid for d in sent for e in parser.feed(d) if hasattr(e, "msgid")}
     assert mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN not in msgids and mav.MAVLINK_MSG_ID_OCEANO_ORIGIN not in msgids
     for vid, v in new.vessels.items():
-        assert v.path.finished, (vid, v.path.current_index, v.path.total)
+        assert v.path.finished == (vid != 4), (vid, v.path.current_index, v.path.total)
         assert v.path.lowest_index_sent is None or v.path.lowest_index_sent >= held[vid]
+    assert [c.helm.mode for c in sim.cores] == [RoverMode.AUTO] * 3 + [RoverMode.HOLD]
+    assert not any(c.follower.failsafe for c in sim.cores)
