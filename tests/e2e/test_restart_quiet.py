@@ -23,7 +23,7 @@ from dialect._generated import oceano as mav
 from dialect.stream import Frame, FrameParser
 from gcs.demo import free_udp_port
 from gcs.tlog import read_tlog
-from tests.procs import PY, leg_mission, oceano_process, wait_until
+from tests.procs import leg_mission, oceano_process, wait_until
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(420)]
 
