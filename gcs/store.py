@@ -33,6 +33,11 @@ progress (``held_first``, ``held_end``, ``current_index``: table ``progress``, a
 since SQLite rewrites a whole row, megabytes of points, to change one column) and the estimate
 as small updates. A record that
 would not pass the load check is not written (counted in ``rejected``): the file always loads.
+
+Each network's link plan and what each of its boats acknowledged (table ``channel``, one JSON
+record per network, :class:`ChannelRecord`) let a restarted GCS run the plan its boats still keep
+to (:mod:`gcs.core.durability`); its rows are checked like the others (a plan whose slots do not fit
+its cycle, an id out of range, is an error naming the row).
 """
 
 from __future__ import annotations
