@@ -3,8 +3,10 @@
 Keyed by vessel id (:mod:`gcs.vessel_id`: the MAVLink system id on network 0). A vessel is
 *found* on its first frame, declared *lost* after a configurable silence (default 3 s) and
 *found again* when it returns; after a longer silence (``retain_s``, default 10 min) it is
-*gone*: the caller forgets it (its slot, its bus keys, its stored rows). Two boats configured with one system id on one network are an
-operator error: the registry reports it when one id arrives from two addresses at once, or
+*gone*: the caller forgets it (its slot, its bus keys, its stored rows). A vessel a restarted GCS
+takes back from its state DB (:meth:`Registry.restore`) starts *not yet heard*: neither found nor
+lost, and not lost before a grace the caller gives; its first frame finds it. Two boats
+configured with one system id on one network are an operator error: the registry reports it when one id arrives from two addresses at once, or
 when its MAVLink sequence numbers keep running backwards (two senders interleaving behind one
 relay).
 """
@@ -66,6 +68,7 @@ class VesselRecord:
     last_seq: int | None = None
     duplicate: bool = False
     hold_until_s: float = -math.inf  # joining: not declared lost before this
+    heard: bool = True  # False: restored from a state DB and not heard since (no link or address yet)
     _addr_seen: dict = field(default_factory=dict, repr=False)
     _backwards_at: deque = field(default_factory=lambda: deque(maxlen=8), repr=False)
 
@@ -95,6 +98,7 @@ class Registry:
         self.vessels: dict[int, VesselRecord] = {}
         self.duplicates_reported = 0
         self.duplicate_frames = 0  # frames of an id heard from a second live address
+        self.restored: dict[int, float] = {}  # restored, their grace (s) not started (no tick yet)
 
     def forget(self, vid: int) -> None:
         self.vessels.pop(vid, None)
@@ -105,6 +109,15 @@ class Registry:
         if rec is not None:
             rec.hold_until_s = until_s
 
+    def restore(self, vid: int, kind: str, grace_s: float) -> None:
+        """A vessel of a previous run, not yet heard by this one: it keeps its place (its slot), is
+        not declared lost for ``grace_s`` from the next :meth:`tick` (a process takes a while from
+        reading its state to running) and is *found* by its first frame."""
+        if vid not in self.vessels:
+            # (seen at 0 s, long ago, until the first tick: a time a status reply can carry)
+            self.vessels[vid] = VesselRecord(vid, 0, "", None, kind, 0.0, 0.0, heard=False, hold_until_s=math.inf)
+            self.restored[vid] = grace_s
+
     def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
              kind: str = "oceano") -> list[RegistryEvent]:
         """Record a frame from vessel ``vid``; return what that changes."""
@@ -113,6 +126,9 @@ class Registry:
         if rec is None:
             rec = VesselRecord(vid, compid, link, addr, kind, now_s, now_s)
             self.vessels[vid] = rec
+            events.append(VesselFound(vid, again=False))
+        elif not rec.heard:
+            rec.heard, rec.lost, rec.first_seen_s = True, False, now_s
             events.append(VesselFound(vid, again=False))
         elif rec.lost:
             rec.lost = False
@@ -153,6 +169,11 @@ class Registry:
         """Declare lost every vessel silent for longer than ``lost_after_s`` (checked at most
         every ``check_period_s``)."""
         events: list[RegistryEvent] = []
+        for vid, grace_s in self.restored.items():  # the first tick since they were restored
+            if (rec := self.vessels.get(vid)) is not None and not rec.heard:
+                rec.first_seen_s = rec.last_seen_s = now_s
+                rec.hold_until_s = now_s + grace_s
+        self.restored.clear()
         if now_s < self._next_check_s:
             return events
         self._next_check_s = now_s + self.check_period_s

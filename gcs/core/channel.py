@@ -7,6 +7,15 @@ registry on it (``members``), the plan and its id, the traffic it was planned fo
 of its cycle, where the next uplink round robin starts, and when it last asked and got a
 replan. It is sans-IO and takes the time from its caller, like :class:`gcs.registry.Registry`;
 the core (:class:`gcs.core.GcsCore`) holds one per network and does the planning and sending.
+
+A restarted GCS takes its plan back from the state DB (:meth:`Channel.restore`), but not the
+phase of its cycle: its clock and its first tick are its own. The boats keep to the old phase
+(each times its slot from the last beacon it heard) until they hear a beacon again, so a beacon
+sent at a phase of its own lands in their slots: collided, unheard, and the boats never re-phase
+(4 boats at 5 % loss: 210 collisions and 26 s to the last boat found, as the plan timed out).
+Instead the channel listens first (:data:`PHASE_LISTEN_CYCLES` at most) and adopts the phase
+the boats keep, from the first frames heard in their slots (:meth:`heard_in_slot`): its first
+beacon comes where they expect one, and every boat that hears it keeps its slot.
 """
 
 from __future__ import annotations
@@ -15,9 +24,11 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TypeVar
 
+import numpy as np
+
 from dialect.stream import Encoder
 
-from ..linkplan import ChannelPlan
+from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import VesselRecord
 from ..vessel_id import STRIDE
 
@@ -29,6 +40,28 @@ REPLAN_MIN_INTERVAL_S = 0.25
 #: slot by itself (:attr:`simulator.vehicle.config.VehicleConfig.plan_timeout_s`).
 RELEASED_LISTED_S = 120.0
 MAX_RELEASED_LISTED = 16
+#: A restored channel listens this many of its cycles at most for the phase its boats keep, then
+#: starts on its own (the boats may have dropped their slots, or be out of range).
+PHASE_LISTEN_CYCLES = 2.0
+#: Estimates of the cycle's start from frames heard in their slots agree to within this share of
+#: the cycle: each is late by its sender's lateness, the link's latency and our event loop's (on a
+#: loaded machine at 2x, arrivals spread over a third of the cycle).
+PHASE_SPREAD = 0.35
+MAX_PHASE_ESTIMATES = 256
+
+
+def boats_phase(starts_s: Sequence[float], cycle_s: float, spread: float = PHASE_SPREAD) -> float:
+    """The cycle start most of ``starts_s`` agree on: the earliest of the largest group of them
+    within ``spread`` of a cycle after it (each estimate is late, never early, by its delays; one far
+    off is a boat that gave its slot up and sends freely). Compared modulo ``cycle_s``; returns
+    one of ``starts_s``."""
+    phases = np.mod(np.asarray(starts_s, float), cycle_s)
+    ahead = np.mod(phases[None, :] - phases[:, None], cycle_s)  # [i, j]: how far j lies after i
+    counts = (ahead <= spread * cycle_s).sum(axis=1)
+    best = np.flatnonzero(counts == counts.max())
+    # of groups as large, the one whose estimates lie closest together
+    tight = [ahead[i][ahead[i] <= spread * cycle_s].max() for i in best]
+    return float(starts_s[int(best[int(np.argmin(tight))])])
 
 T = TypeVar("T")
 
@@ -50,6 +83,11 @@ class Channel:
         self.cycles = 0  # cycles run: the join window is offered every few
         self.released_at: dict[int, float] = {}  # system id -> when its slot was released (listed in windows)
         self.cycle_start_s: float | None = None  # of the cycle :meth:`cycle_due` last started
+        self.listen_until_s: float | None = None  # restored: the boats' phase is listened for until then
+        self.phase_s: float | None = None  # restored: a cycle start of the boats' phase, as heard
+        self._phases: list[float] = []  # restored: the cycle starts the frames heard in slots imply
+        self._phase_heard_s = 0.0  # when the first of them was heard
+        self.phase_adopted: bool | None = None  # restored: whether the boats' phase was taken (None: not restored)
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:
@@ -93,6 +131,51 @@ class Channel:
         if self.next_cycle_s is None:
             self.next_cycle_s = now_s
 
+    def restore(self, plan: ChannelPlan) -> None:
+        """Run ``plan`` again (a previous run's, kept in the state DB), at the phase the boats keep:
+        nothing is sent before it is heard (:meth:`heard_in_slot`) or :data:`PHASE_LISTEN_CYCLES`
+        have gone by since the first :meth:`cycle_due` (a process takes a while from reading its
+        state to running: 1 s of wall time, 5 cycles of a GCS 5x faster)."""
+        self.plan, self.plan_id = plan, plan.plan_id
+        self.plan_key = tuple((s.sysid, "oceano") for s in plan.slots)
+        self.next_cycle_s = None
+        self.listen_until_s = math.inf  # from the first cycle_due
+        self.phase_s, self.phase_adopted = None, False
+
+    def heard_in_slot(self, sysid: int, plan_id: int | None, nbytes: int, now_s: float) -> None:
+        """While listening: a telemetry frame of ``sysid``, which holds plan ``plan_id``, ended at
+        ``now_s``, ``nbytes`` into its datagram. If that plan is ours, the boat began its slot
+        ``slot.start_s`` after the end of the beacon it heard, so that beacon began the frames'
+        and the beacon's airtime before that."""
+        plan = self.plan
+        listening = self.listen_until_s is not None and plan is not None and plan_id == plan.plan_id
+        slot = plan.slot_of(sysid) if listening else None
+        if slot is None or len(self._phases) >= MAX_PHASE_ESTIMATES:
+            return
+        beacon = HEARTBEAT_BYTES + (SIGNATURE_BYTES if self.encoder.signing_key is not None else 0)
+        self._phases.append(now_s - (nbytes + beacon) / plan.bytes_per_s - slot.start_s)
+        if len(self._phases) == 1:
+            self._phase_heard_s = now_s
+
+    def _listened(self, now_s: float) -> bool:
+        """While listening, whether the first cycle starts now (it is then scheduled): a cycle after
+        the first frame heard in a slot (every boat has been heard once), at the phase they keep."""
+        c = self.plan.cycle_s
+        if self.listen_until_s == math.inf:
+            self.listen_until_s = now_s + PHASE_LISTEN_CYCLES * c
+        if self._phases:
+            if now_s < self._phase_heard_s + c:
+                return False
+            self.phase_s = boats_phase(self._phases, c)
+            self.next_cycle_s = self.phase_s + c * math.ceil((now_s - self.phase_s) / c)
+            self.phase_adopted = True
+        elif now_s < self.listen_until_s:
+            return False
+        else:
+            self.next_cycle_s = now_s  # nobody heard in a slot: start at a phase of our own
+        self.listen_until_s = None
+        return True
+
     def released(self, records: Mapping[int, VesselRecord], now_s: float, keep_s: float) -> bool:
         """Whether a vessel of the plan has been silent for ``keep_s`` (or forgotten).
 
@@ -110,6 +193,8 @@ class Channel:
     def cycle_due(self, now_s: float) -> bool:
         """Whether a cycle starts now; if so the next is scheduled, keeping the cycle's phase
         and skipping whole cycles if the caller was late."""
+        if self.listen_until_s is not None and self.plan is not None and not self._listened(now_s):
+            return False
         due = self.next_cycle_s
         if self.plan is None or due is None or now_s < due:
             return False
@@ -135,9 +220,10 @@ class Channel:
         seen: dict[tuple[str, str], tuple[str, object]] = {}
         for vid in self.members:
             r = records[vid]
-            if r.kind == "oceano" and not r.lost:
+            if r.kind == "oceano" and not r.lost and r.heard:  # (one not yet heard has no address)
                 seen.setdefault((r.link, repr(r.addr)), (r.link, r.addr))
         return list(seen.values())
 
 
-__all__ = ["Channel", "MAX_RELEASED_LISTED", "RELEASED_LISTED_S", "REPLAN_MIN_INTERVAL_S"]
+__all__ = ["Channel", "MAX_RELEASED_LISTED", "PHASE_LISTEN_CYCLES", "PHASE_SPREAD", "RELEASED_LISTED_S",
+           "REPLAN_MIN_INTERVAL_S", "boats_phase"]

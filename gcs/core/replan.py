@@ -88,7 +88,8 @@ class Replanning:
         out: dict[int, list[VesselTraffic]] = {}
         records = self.registry.vessels
         vids = records if network is None else self.channel(network).members
-        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep):
+        # (a vessel restored before the first tick keeps its slot: its silence has not begun)
+        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep or v in self.registry.restored):
             net, sysid = divmod(vid, STRIDE)
             v = self.vessels.get(vid)
             if v is not None and not v.oceano:
@@ -114,6 +115,12 @@ class Replanning:
                             order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
                             join_minislot_s=self.join_minislot_s(network))
 
+    def _follow_cycle(self) -> None:
+        """The lost timeout follows the longest cycle (a vessel speaks once a cycle)."""
+        if self.plans:
+            self.registry.lost_after_s = lost_timeout_s(self.config.lost_after_s, self.config.cycle_s,
+                                                        max(p.cycle_s for p in self.plans.values()))
+
     def join_minislot_s(self, network: int) -> float:
         """A join window's minislot on ``network`` (s): the configured one, and the airtime of a
         signature where the GCS signs (its boats' requests are signed then, 13 B longer)."""
@@ -136,9 +143,8 @@ class Replanning:
         before = {s.sysid for s in ch.plan.slots} if ch.plan is not None else set()
         ch.release([s for s in before if plan.slot_of(s) is None], [s.sysid for s in plan.slots], now_s)
         ch.install(plan, now_s)
-        # The lost timeout follows the longest cycle (a vessel speaks once a cycle).
-        self.registry.lost_after_s = lost_timeout_s(self.config.lost_after_s, self.config.cycle_s,
-                                                    max(p.cycle_s for p in self.plans.values()))
+        self.dirty_channels.add(network)
+        self._follow_cycle()
         for slot in plan.slots:
             v = self.vessels[network * STRIDE + slot.sysid]
             if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
