@@ -51,3 +51,11 @@ class GeofenceViolationError(PlannerError, ValueError):
 
 class MissionFileError(PlannerError, ValueError):
     """A mission or geofence file cannot be read; the message names the file and key/line."""
+
+
+class FileRefusedError(MissionFileError):
+    """A named file is not read: missing, outside the allowed folders, not a regular file, too large.
+
+    For an untrusted name the message is the same for every one of those but size, and never
+    shows the file's real path (see :mod:`planner.files`).
+    """

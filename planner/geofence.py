@@ -19,6 +19,7 @@ from shapely.geometry import LineString, MultiPolygon, Polygon
 from shapely.ops import unary_union
 
 from planner.errors import GeofenceViolationError, MissionFileError
+from planner.files import TRUSTED, FileAccess
 from planner.geodesy import GeoOrigin, to_geodetic, to_local
 from planner.path import PlannedPath
 
@@ -81,16 +82,19 @@ def geofence_from_geojson(obj: Any, origin: GeoOrigin, source: str = "<geojson>"
     raise MissionFileError(f"{source}: geofence type {kind!r} must be Polygon or MultiPolygon")
 
 
-def load_geofence(path: str | Path, origin: GeoOrigin) -> Polygon | MultiPolygon:
-    """Read a GeoJSON water polygon and convert it to the local frame at ``origin``."""
-    p = Path(path)
+def load_geofence(path: str | Path, origin: GeoOrigin, files: FileAccess = TRUSTED) -> Polygon | MultiPolygon:
+    """Read a GeoJSON water polygon (through ``files``, :mod:`planner.files`) in the local frame at ``origin``."""
+    f = files.read(path, "geofence")
+    return geofence_from_text(f.text, origin, f.label)
+
+
+def geofence_from_text(text: str, origin: GeoOrigin, source: str) -> Polygon | MultiPolygon:
+    """A GeoJSON water polygon's text in the local frame at ``origin`` (``source`` names it in errors)."""
     try:
-        obj = json.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise MissionFileError(f"{p}: cannot read geofence: {exc.strerror}") from exc
+        obj = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise MissionFileError(f"{p}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
-    return geofence_from_geojson(obj, origin, str(p))
+        raise MissionFileError(f"{source}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
+    return geofence_from_geojson(obj, origin, source)
 
 
 def check_geofence(path: PlannedPath, fence: Polygon | MultiPolygon) -> None:

@@ -36,6 +36,10 @@ a FeatureCollection) of ``[lon, lat]`` positions. The Feature's ``properties`` m
 ``name``, ``closed``, ``spacing_m``, ``limits`` (a table as above), ``geofence`` and
 ``origin`` (``{"lat_deg": ..., "lon_deg": ..., "alt_m": ...}``); without an origin the
 first position is the origin. Errors name the file and the key (or line, for syntax).
+
+A mission is named by a path or a bundled name (``limfjord``), resolved and read by one
+:class:`planner.files.FileAccess` (a file of that name first, then the bundled one): the trusted
+reader of a command line by default, the GCS's folder-bound reader for an operator's name.
 """
 
 from __future__ import annotations
@@ -44,14 +48,14 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass, fields
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
-from planner.errors import MissionFileError, PlannerError
+from planner.errors import FileRefusedError, MissionFileError, PlannerError
+from planner.files import TRUSTED, FileAccess, OpenedFile, bundled_path
 from planner.geodesy import GeoOrigin, to_local
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath, plan_path
@@ -122,7 +126,7 @@ def bundled_mission_path(name: str = "limfjord") -> Path:
     """File of a mission shipped with the package (``"limfjord"``: the demo at Aalborg)."""
     if name not in BUNDLED_MISSIONS:
         raise MissionFileError(f"no bundled mission {name!r}; bundled missions: {bundled_missions_text()}")
-    return Path(str(resources.files("planner.data").joinpath(BUNDLED_MISSIONS[name])))
+    return bundled_path(BUNDLED_MISSIONS[name])
 
 
 def resolve_mission(source: str | Path) -> Path:
@@ -134,42 +138,41 @@ def resolve_mission(source: str | Path) -> Path:
         When ``source`` is neither, listing the bundled missions: a user who typed a place
         name (``aalborg``) learns what there is, not only that no such file exists.
     """
-    p = Path(source)
-    if p.exists():
-        return p
-    if str(source) in BUNDLED_MISSIONS:
-        return bundled_mission_path(str(source))
-    raise MissionFileError(f"{source}: no such mission file, and not a bundled mission; "
-                           f"bundled missions: {bundled_missions_text()}")
+    try:
+        return TRUSTED.locate(source, "mission", BUNDLED_MISSIONS)[0]
+    except FileRefusedError:
+        raise MissionFileError(f"{source}: no such mission file, and not a bundled mission; "
+                               f"bundled missions: {bundled_missions_text()}") from None
 
 
-def load_mission(path: str | Path) -> Mission:
-    """Read a TOML (``.toml``) or GeoJSON (``.geojson``/``.json``) mission file.
+def load_mission(source: str | Path, files: FileAccess = TRUSTED) -> Mission:
+    """Read a TOML (``.toml``) or GeoJSON (``.geojson``/``.json``) mission, a file or a bundled name.
+
+    ``files`` reads it and the geofence it names (:mod:`planner.files`): the trusted reader by
+    default; a folder-bound one for an operator's name.
 
     Raises
     ------
     MissionFileError
-        Naming the file and the key or line that is wrong.
+        Naming the file (as ``files`` labels it) and the key or line that is wrong;
+        :class:`planner.errors.FileRefusedError` when ``files`` does not read it.
     """
-    p = Path(path)
-    suffix = p.suffix.lower()
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise MissionFileError(f"{p}: cannot read mission: {exc.strerror}") from exc
+    f = files.read(source, "mission", BUNDLED_MISSIONS)
+    where = f.label
+    suffix = f.path.suffix.lower()
     if suffix == ".toml":
         try:
-            doc = tomllib.loads(text)
+            doc = tomllib.loads(f.text)
         except tomllib.TOMLDecodeError as exc:
-            raise MissionFileError(f"{p}: {exc}") from exc
-        return _mission_from_toml(doc, p)
+            raise MissionFileError(f"{where}: {exc}") from exc
+        return _mission_from_toml(doc, f, files)
     if suffix in (".geojson", ".json"):
         try:
-            doc = json.loads(text)
+            doc = json.loads(f.text)
         except json.JSONDecodeError as exc:
-            raise MissionFileError(f"{p}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
-        return _mission_from_geojson(doc, p)
-    raise MissionFileError(f"{p}: unknown mission format {suffix!r}; use .toml, .geojson or .json")
+            raise MissionFileError(f"{where}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
+        return _mission_from_geojson(doc, f, files)
+    raise MissionFileError(f"{where}: unknown mission format {suffix!r}; use .toml, .geojson or .json")
 
 
 def _number(table: dict, key: str, where: str, required: bool = True, default: float = 0.0) -> float:
@@ -231,7 +234,7 @@ def _points(items: Any, origin: GeoOrigin, where: str) -> np.ndarray:
     return out
 
 
-def _common(doc: dict, where: str, base: Path) -> dict[str, Any]:
+def _common(doc: dict, where: str) -> dict[str, Any]:
     spacing = _number(doc, "spacing_m", where, required=False, default=1.0)
     if spacing <= 0:
         raise MissionFileError(f"{where}.spacing_m = {spacing} must be > 0")
@@ -245,24 +248,24 @@ def _common(doc: dict, where: str, base: Path) -> dict[str, Any]:
     if fence is not None and not isinstance(fence, str):
         raise MissionFileError(f"{where}.geofence = {fence!r} must be a file name")
     return {"spacing_m": spacing, "closed": closed, "name": name,
-            "geofence_source": None if fence is None else str((base / fence))}
+            "geofence": fence}
 
 
 def _finish(origin: GeoOrigin, waypoints: np.ndarray, limits: VehicleLimits, common: dict,
-            source: Path) -> Mission:
-    fence = None
-    if common["geofence_source"] is not None:
-        from planner.geofence import load_geofence
+            f: OpenedFile, files: FileAccess) -> Mission:
+    fence, fence_source = None, None
+    if common["geofence"] is not None:
+        from planner.geofence import geofence_from_text
 
-        fence = load_geofence(common["geofence_source"], origin)
+        g = files.read(common["geofence"], "geofence", base=f.path.parent)  # relative to the mission
+        fence, fence_source = geofence_from_text(g.text, origin, g.label), str(g.path)
     return Mission(origin=origin, waypoints_xy_m=waypoints, limits=limits,
                    spacing_m=common["spacing_m"], closed=common["closed"], geofence=fence,
-                   name=common["name"], source=str(source),
-                   geofence_source=common["geofence_source"])
+                   name=common["name"], source=str(f.path), geofence_source=fence_source)
 
 
-def _mission_from_toml(doc: dict, p: Path) -> Mission:
-    where = str(p)
+def _mission_from_toml(doc: dict, f: OpenedFile, files: FileAccess) -> Mission:
+    where = f.label
     known = {"name", "closed", "spacing_m", "geofence", "origin", "limits", "waypoint", "survey"}
     unknown = sorted(set(doc) - known)
     if unknown:
@@ -271,14 +274,14 @@ def _mission_from_toml(doc: dict, p: Path) -> Mission:
         raise MissionFileError(f"{where}: missing table [origin] (lat_deg, lon_deg)")
     origin = _origin(doc["origin"], f"{where}: [origin]")
     limits = _limits(doc.get("limits"), f"{where}: [limits]")
-    common = _common(doc, where, p.parent)
+    common = _common(doc, where)
     wps = _points(doc.get("waypoint", []), origin, f"{where}: waypoint")
     if "survey" in doc:
         wps = np.vstack([wps, _survey(doc["survey"], origin, f"{where}: [survey]")])
     if wps.shape[0] < 2:
         raise MissionFileError(f"{where}: needs at least 2 [[waypoint]] entries or a [survey], "
                                f"got {wps.shape[0]} waypoint(s)")
-    return _finish(origin, wps, limits, common, p)
+    return _finish(origin, wps, limits, common, f, files)
 
 
 def _survey(table: Any, origin: GeoOrigin, where: str) -> np.ndarray:
@@ -298,8 +301,8 @@ def _survey(table: Any, origin: GeoOrigin, where: str) -> np.ndarray:
         raise MissionFileError(f"{where}: {exc}") from exc
 
 
-def _mission_from_geojson(doc: Any, p: Path) -> Mission:
-    where = str(p)
+def _mission_from_geojson(doc: Any, f: OpenedFile, files: FileAccess) -> Mission:
+    where = f.label
     props: dict = {}
     geom = doc
     if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
@@ -328,6 +331,6 @@ def _mission_from_geojson(doc: Any, p: Path) -> Mission:
         origin = _origin({"lat_deg": float(coords[0, 1]), "lon_deg": float(coords[0, 0])},
                          f"{where}: coordinates[0]")
     limits = _limits(props.get("limits"), f"{where}: properties.limits")
-    common = _common(props, f"{where}: properties", p.parent)
+    common = _common(props, f"{where}: properties")
     x, y = to_local(coords[:, 1], coords[:, 0], origin)
-    return _finish(origin, np.column_stack([x, y]), limits, common, p)
+    return _finish(origin, np.column_stack([x, y]), limits, common, f, files)

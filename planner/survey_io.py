@@ -10,7 +10,8 @@ relative to itself in a top-level ``"water_file"`` member, and an ``"origin"``
 Run-lines: GeoJSON LineString features whose ``properties.line_id`` names them (the first and
 last positions are the line's start and end), or CSV with the header
 ``line_id,start_lat,start_lon,end_lat,end_lon`` (degrees). Ids are kept as given (at most 32
-characters, unique). Errors name the file and the feature or row.
+characters, unique). Errors name the file and the feature or row. Every file is read through a
+:class:`planner.files.FileAccess` (trusted by default; the GCS passes its folder-bound reader).
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ import csv
 import json
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +27,9 @@ import numpy as np
 from shapely.ops import unary_union
 
 from planner.errors import MissionFileError, PlannerError
+from planner.files import TRUSTED, FileAccess, OpenedFile
 from planner.geodesy import GeoOrigin, to_geodetic, to_local
-from planner.geofence import geofence_from_geojson, load_geofence
+from planner.geofence import geofence_from_geojson, geofence_from_text
 from planner.survey_area import Region, SurveyLines, line_spacing_m
 
 #: Areas shipped in ``planner/data`` (name → file).
@@ -51,22 +52,14 @@ class SurveyArea:
 
 def resolve_area(source: str | Path) -> Path:
     """The file an AREA argument names: an existing file, else a bundled area's name."""
-    p = Path(source)
-    if p.exists():
-        return p
-    if str(source) in BUNDLED_AREAS:
-        return Path(str(resources.files("planner.data").joinpath(BUNDLED_AREAS[str(source)])))
-    raise MissionFileError(f"{source}: no such area file, and not a bundled area "
-                           f"(bundled: {', '.join(sorted(BUNDLED_AREAS))})")
+    return TRUSTED.locate(source, "area", BUNDLED_AREAS)[0]
 
 
-def _read_json(p: Path) -> Any:
+def _read_json(f: OpenedFile) -> Any:
     try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise MissionFileError(f"{p}: cannot read: {exc.strerror}") from exc
+        return json.loads(f.text)
     except json.JSONDecodeError as exc:
-        raise MissionFileError(f"{p}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
+        raise MissionFileError(f"{f.label}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
 
 
 def _lonlat_centre(doc: Any) -> GeoOrigin:
@@ -91,10 +84,11 @@ def _lonlat_centre(doc: Any) -> GeoOrigin:
     return GeoOrigin(float(0.5 * (lo[1] + hi[1])), float(0.5 * (lo[0] + hi[0])))
 
 
-def load_area(path: str | Path, origin: GeoOrigin | None = None) -> SurveyArea:
-    """Read an area file (see the module docstring) into the local frame at ``origin``."""
-    p = resolve_area(path)
-    doc = _read_json(p)
+def load_area(path: str | Path, origin: GeoOrigin | None = None, files: FileAccess = TRUSTED) -> SurveyArea:
+    """Read an area file or bundled area (see the module docstring) into the local frame at ``origin``."""
+    opened = files.read(path, "area", BUNDLED_AREAS)
+    p = opened.label
+    doc = _read_json(opened)
     if not isinstance(doc, dict):
         raise MissionFileError(f"{p}: not a GeoJSON object")
     if origin is None:
@@ -119,7 +113,8 @@ def load_area(path: str | Path, origin: GeoOrigin | None = None) -> SurveyArea:
     area = unary_union(parts["area"])
     water = unary_union(parts["water"]) if parts["water"] else None
     if isinstance(doc.get("water_file"), str):
-        fence = load_geofence(p.parent / doc["water_file"], origin)
+        w = files.read(doc["water_file"], "area", base=opened.path.parent)  # relative to the area file
+        fence = geofence_from_text(w.text, origin, w.label)
         water = fence if water is None else water.union(fence)
     if water is None:
         water = area
@@ -130,7 +125,7 @@ def load_area(path: str | Path, origin: GeoOrigin | None = None) -> SurveyArea:
     if area.is_empty or area.area <= 0:
         raise MissionFileError(f"{p}: the area has no part inside the water")
     name = str((feats[0].get("properties") or {}).get("name", "")) if isinstance(feats[0], dict) else ""
-    return SurveyArea(origin, area, water, name, str(p))
+    return SurveyArea(origin, area, water, name, str(opened.path))
 
 
 def _line_id(value: Any, where: str, seen: set[str]) -> str:
@@ -156,17 +151,16 @@ def _degrees(values: list[Any], where: str) -> np.ndarray:
     return arr
 
 
-def import_run_lines(path: str | Path, origin: GeoOrigin, swath_m: float, overlap: float = 0.1) -> SurveyLines:
+def import_run_lines(path: str | Path, origin: GeoOrigin, swath_m: float, overlap: float = 0.1,
+                     files: FileAccess = TRUSTED) -> SurveyLines:
     """Run-lines from a GeoJSON or CSV file (see the module docstring), in the local frame at ``origin``."""
-    p = Path(path)
+    f = files.read(path, "lines")
+    p = f.label
     seen: set[str] = set()
     ids: list[str] = []
     ends: list[np.ndarray] = []  # (2, 2) [lat, lon] each
-    if p.suffix.lower() == ".csv":
-        try:
-            rows = list(csv.reader(p.read_text(encoding="utf-8").splitlines()))
-        except OSError as exc:
-            raise MissionFileError(f"{p}: cannot read: {exc.strerror}") from exc
+    if f.path.suffix.lower() == ".csv":
+        rows = list(csv.reader(f.text.splitlines()))
         if not rows or tuple(c.strip() for c in rows[0]) != CSV_HEADER:
             raise MissionFileError(f"{p}: the first row must be the header {','.join(CSV_HEADER)}")
         for n, row in enumerate(rows[1:], 2):
@@ -178,16 +172,16 @@ def import_run_lines(path: str | Path, origin: GeoOrigin, swath_m: float, overla
             ids.append(_line_id(row[0], where, seen))
             ends.append(_degrees([[row[1], row[2]], [row[3], row[4]]], where))
     else:
-        doc = _read_json(p)
+        doc = _read_json(f)
         feats = doc.get("features") if isinstance(doc, dict) else None
         if not isinstance(feats, list):
             raise MissionFileError(f"{p}: expected a FeatureCollection of LineString features")
-        for i, f in enumerate(feats):
+        for i, feat in enumerate(feats):
             where = f"{p} features[{i}]"
-            geom = f.get("geometry") if isinstance(f, dict) else None
+            geom = feat.get("geometry") if isinstance(feat, dict) else None
             if not isinstance(geom, dict) or geom.get("type") != "LineString":
                 continue
-            props = f.get("properties") or {}
+            props = feat.get("properties") or {}
             if "line_id" not in props:
                 raise MissionFileError(f"{where}: a run-line needs properties.line_id")
             coords = geom.get("coordinates")
