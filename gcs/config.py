@@ -254,6 +254,17 @@ class SurveyConfig(_Table):
     reallocate_after_s: Annotated[float, Meta(ge=0, le=3600)] = 10.0  # lost this long before its lines move
 
 
+class PathsConfig(_Table):
+    """Where the files operators name may be (``[paths]``, :mod:`gcs.files`): ``missions`` lists the
+    folders (relative to this file) that ``assign mission=`` and ``survey area= lines=`` may point
+    into; without it, the folders of the GCS's own mission and survey files. Bundled names
+    (``limfjord``) always work. ``max_file_bytes`` caps one file; ``read_timeout_s`` one command's reads."""
+
+    missions: tuple[str, ...] | None = None
+    max_file_bytes: Annotated[int, Meta(ge=1024, le=1 << 30)] = 4 * 1024 * 1024
+    read_timeout_s: Annotated[float, Meta(gt=0, le=60)] = 2.0
+
+
 class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """The whole configuration. ``origin`` and ``links`` have defaults for a quick start."""
 
@@ -283,6 +294,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     missions: tuple[MissionConfig, ...] = msgspec.field(default=(), name="mission")
     survey: SurveyConfig = SurveyConfig()
     mesh: MeshConfig = MeshConfig()
+    paths: PathsConfig = PathsConfig()
     source: str = "<defaults>"
 
     @property
@@ -461,6 +473,12 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             except VesselIdError as exc:
                 raise ConfigError(f"{w}: survey.vessels: {exc}") from None
         changes["survey"] = sv
+    if cfg.paths.missions is not None:
+        folders = tuple(str(_resolve(base, f)) for f in cfg.paths.missions)
+        for f in folders:
+            if not Path(f).is_dir():
+                raise ConfigError(f"{w}: paths.missions: {f!r} is not a directory")
+        changes["paths"] = replace(cfg.paths, missions=folders)
     changes["admission"] = replace(cfg.admission, roster=roster)
     return replace(cfg, **changes)
 
@@ -471,6 +489,6 @@ def _resolve(base: Path | None, value: str) -> Path:
 
 
 __all__ = ["AdmissionConfig", "CommandLimits", "ConfigError", "GcsConfig", "LinkConfig", "MavlinkOutConfig",
-           "MissionConfig", "OriginConfig", "PlannerConfig", "RadioConfig", "RegistryConfig", "SurveyConfig",
+           "MissionConfig", "OriginConfig", "PathsConfig", "PlannerConfig", "RadioConfig", "RegistryConfig", "SurveyConfig",
            "ZenohConfig",
            "config_from_dict", "load_config", "replace"]

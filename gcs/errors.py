@@ -10,6 +10,7 @@ Each class is also the built-in it resembles, so a caller may catch either::
     ├── LinkPlanError(ValueError)        the fleet's telemetry does not fit the channel
     ├── UplinkError(RuntimeError)        an uplink gave up after its retries
     ├── CommandError(ValueError)         an operator command refused before anything changed
+    │   └── OperatorFileError            a file an operator named, refused (folders, kind, size, time)
     ├── CommandFailed(RuntimeError)      a command that broke inside the GCS (a bug): counted
     ├── TlogError(ValueError)            a malformed tlog file
     ├── TlogOpenError(OSError)           a tlog that cannot be opened at start-up
@@ -73,6 +74,11 @@ class CommandError(GcsError, ValueError):
         super().__init__(message)
         self.verb = verb
         self.field = field
+
+
+class OperatorFileError(CommandError):
+    """A file an operator named is not read: missing or outside the allowed folders (one message
+    for both, no host path), not a regular file, too large, or its read timed out."""
 
 
 class CommandFailed(GcsError, RuntimeError):

@@ -23,11 +23,15 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
+from planner.files import TRUSTED, FileAccess
 
 from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
 from .errors import CommandFailed, NotOwner, StoreError
+from .files import OperatorFiles, allowed_folders
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .core.downlink import plan_summary
 from .linkplan import price_batches
@@ -154,6 +158,11 @@ class GcsService:
         self.standard_links: dict[str, Any] = {}
         self._standard_tasks: list[asyncio.Task] = []
         self._standard_ops: dict[int, dict[int, asyncio.Queue]] = {}  # network -> system id -> operations
+        paths = config.paths  # operators' names: inside these folders, read off the loop (gcs.files)
+        own = [m.file for m in config.missions] + ([config.survey.area] if config.survey.area else [])
+        self.core.files = FileAccess(allowed_folders(paths.missions, [f for f in own if Path(f).is_file()]),
+                                     paths.max_file_bytes)
+        self.files = OperatorFiles(self.core.files, self.core.config.origin, paths.read_timeout_s)
         from .survey.shell import SurveyShell
 
         self.survey = SurveyShell(self.core, config.survey, self._store, bus, self._execute, self._fault)
@@ -196,7 +205,7 @@ class GcsService:
             from .bus import asyncio_handler
 
             # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
-            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command),
+            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command_async),
                                     gcs_name=self.mesh.name if self.mesh is not None else None)
 
     def _open_standard(self, name: str, url: str, network: int) -> None:
@@ -377,7 +386,8 @@ class GcsService:
                 self._assigned.add(vid)
                 try:
                     _, actions = self.core.command({"verb": "assign", "vessel": vid, "mission": m.file,
-                                                    "offset_m": list(m.offset_m), "start": m.start}, self.clock())
+                                                    "offset_m": list(m.offset_m), "start": m.start}, self.clock(),
+                                                   files=TRUSTED)  # the config's own: trusted
                 except CommandError as exc:
                     log.error("configured mission for vessel %d: %s", vid, exc)
                     return
@@ -385,8 +395,20 @@ class GcsService:
         self._assigned.add(vid)  # nothing configured for it: do not look again
 
     # ----------------------------------------------------------------- commands
-    def command(self, request: dict) -> dict:
-        """Run an operator command on the loop's thread; returns the result (raises CommandError)."""
+    async def command_async(self, request: dict) -> dict:
+        """:meth:`command`, with the files it names read first off the loop (:mod:`gcs.files`)."""
+        try:
+            ahead = await self.files.read_ahead(request)
+        except CommandError:
+            self.stats.commands += 1
+            self.stats.command_errors += 1
+            raise
+        return self.command(request, ahead)
+
+    def command(self, request: dict, files: Any = None) -> dict:
+        """Run an operator command on the loop's thread; returns the result (raises CommandError).
+
+        ``files``: what :meth:`command_async` read ahead (else the core reads, on this thread)."""
         self.stats.commands += 1
         if self.mesh is not None:
             try:
@@ -395,7 +417,7 @@ class GcsService:
                 self.stats.command_errors += 1
                 raise
         try:
-            result, actions = self.core.command(request, self.clock())
+            result, actions = self.core.command(request, self.clock(), files)
         except CommandError:
             self.stats.command_errors += 1
             raise
@@ -417,7 +439,8 @@ class GcsService:
         """The service's own counters (published, faults, tlog, store, MAVLink out, bus)."""
         out: dict = {"datagrams": self.stats.datagrams, "published": dict(self.stats.published),
                      "commands": self.stats.commands, "command_errors": self.stats.command_errors,
-                     "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults)}
+                     "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults),
+                     "files": dict(self.files.stats)}
         out.update(self.output_status())
         if self._proxies:
             out["mavlink_out"] = [p.status() for p in self._proxies]

@@ -57,5 +57,10 @@ class FileRefusedError(MissionFileError):
     """A named file is not read: missing, outside the allowed folders, not a regular file, too large.
 
     For an untrusted name the message is the same for every one of those but size, and never
-    shows the file's real path (see :mod:`planner.files`).
+    shows the file's real path (see :mod:`planner.files`). ``what`` is the kind of file asked
+    for (``"mission"``, ``"area"``, ``"lines"``, ``"geofence"``).
     """
+
+    def __init__(self, message: str, what: str = "") -> None:
+        super().__init__(message)
+        self.what = what

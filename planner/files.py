@@ -70,6 +70,11 @@ class FileAccess:
     def trusted(self) -> bool:
         return self.folders is None
 
+    def loaded(self, what: str, name: str | Path) -> object | None:
+        """What a reader that reads ahead already parsed of ``name`` (a :class:`planner.Mission`...);
+        None here: this reader reads when asked."""
+        return None
+
     def locate(self, name: str | Path, what: str, bundled: Mapping[str, str] | None = None,
                base: Path | None = None) -> tuple[Path, str]:
         """The file ``name`` names and its label: a file of that name where this reader may look
@@ -92,7 +97,7 @@ class FileAccess:
             if bundled and label in bundled:
                 return bundled_path(bundled[label]), label
             known = f", and not a bundled {what} (bundled: {', '.join(sorted(bundled))})" if bundled else ""
-            raise FileRefusedError(f"{path}: no such {what} file{known}")
+            raise FileRefusedError(f"{path}: no such {what} file{known}", what)
         for candidate in self._candidates(Path(name), base):
             real = Path(os.path.realpath(candidate))
             if self._inside(real) and real.exists():
@@ -126,8 +131,8 @@ class FileAccess:
 
     def _refused(self, label: str, what: str) -> FileRefusedError:
         if self.trusted:
-            return FileRefusedError(f"{label}: cannot read {what}: not a regular file")
-        return FileRefusedError(f"{what} {label!r}: not a file in the allowed {what} folders")
+            return FileRefusedError(f"{label}: cannot read {what}: not a regular file", what)
+        return FileRefusedError(f"{what} {label!r}: not a file in the allowed {what} folders", what)
 
     def _read(self, path: Path, label: str, what: str) -> OpenedFile:
         # stat first so that a device is never opened (opening one may act: a tape rewinds,
@@ -140,7 +145,7 @@ class FileAccess:
             raise
         except OSError as exc:
             if self.trusted:
-                raise FileRefusedError(f"{label}: cannot read {what}: {exc.strerror}") from None
+                raise FileRefusedError(f"{label}: cannot read {what}: {exc.strerror}", what) from None
             raise self._refused(label, what) from None
         try:
             st = os.fstat(fd)
@@ -148,7 +153,7 @@ class FileAccess:
                 raise self._refused(label, what)
             if st.st_size > self.max_bytes:
                 raise FileRefusedError(f"{what} {label!r}: {st.st_size} bytes, larger than the "
-                                       f"{self.max_bytes} bytes allowed (max_file_bytes)")
+                                       f"{self.max_bytes} bytes allowed (max_file_bytes)", what)
             chunks, size = [], 0
             while size <= self.max_bytes:  # a file that grows while read is still capped
                 chunk = os.read(fd, min(1 << 20, self.max_bytes + 1 - size))
@@ -157,16 +162,16 @@ class FileAccess:
                 chunks.append(chunk)
                 size += len(chunk)
         except OSError as exc:
-            raise FileRefusedError(f"{what} {label!r}: cannot read: {exc.strerror}") from None
+            raise FileRefusedError(f"{what} {label!r}: cannot read: {exc.strerror}", what) from None
         finally:
             os.close(fd)
         if size > self.max_bytes:
             raise FileRefusedError(f"{what} {label!r}: larger than the {self.max_bytes} bytes allowed "
-                                   "(max_file_bytes)")
+                                   "(max_file_bytes)", what)
         try:
             text = b"".join(chunks).decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise FileRefusedError(f"{what} {label!r}: not UTF-8 text (byte {exc.start})") from None
+            raise FileRefusedError(f"{what} {label!r}: not UTF-8 text (byte {exc.start})", what) from None
         return OpenedFile(text, path, label)
 
 

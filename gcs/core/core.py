@@ -40,8 +40,10 @@ from dialect.errors import DialectError
 from dialect.modes import RoverMode
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
 from planner import VehicleLimits, load_mission
-from planner.errors import PlannerError
+from planner.errors import FileRefusedError, PlannerError
+from planner.files import TRUSTED, FileAccess
 
+from ..errors import OperatorFileError
 from ..fusion import FusedState, Fusion, report_interval_s
 from ..linkplan import ChannelPlan
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
@@ -98,6 +100,10 @@ class GcsCore(Replanning):
         self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
                         "not_in_roster": 0, "reserved_sysid": 0}
         self.transmitter = Transmitter(self.registry, self.keys, config.timing, self.stats)
+        #: Reads the files commands name (missions, survey areas and lines): the trusted reader until
+        #: a shell that serves operators gives its folder-bound one (gcs.service); one command may
+        #: bring its own (``command(files=)``).
+        self.files: FileAccess = TRUSTED
         #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> handler(args, now_s).
         self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
 
@@ -512,7 +518,9 @@ class GcsCore(Replanning):
         """Plan a mission file (TOML or GeoJSON) for a vessel, in the fleet's local frame."""
         v = self._vessel(vid)
         try:
-            mission = load_mission(mission_path)
+            mission = self.files.loaded("mission", mission_path) or load_mission(mission_path, self.files)
+        except FileRefusedError as exc:
+            raise OperatorFileError(str(exc), "assign", "mission") from None
         except (PlannerError, OSError, ValueError) as exc:
             raise CommandError(f"mission {mission_path}: {exc}", "assign", "mission") from exc
         from planner import to_geodetic, to_local
@@ -583,14 +591,16 @@ class GcsCore(Replanning):
         return []
 
     # ----------------------------------------------------------------- commands
-    def command(self, request: dict, now_s: float) -> tuple[dict, list[Action]]:
+    def command(self, request: dict, now_s: float, files: FileAccess | None = None) -> tuple[dict, list[Action]]:
         """Run an operator command (``{"verb": ..., ...}``); raises :class:`CommandError`.
 
         The request is validated first (:func:`gcs.core.commands.validate`), and every verb plans
         what it changes before it changes anything: a refused command leaves the configuration,
-        the plans and the missions as they were.
+        the plans and the missions as they were. ``files`` reads the files this command names
+        instead of :attr:`files` (the shell's files read ahead off its loop, or its own config's).
         """
         self.stats["commands"] += 1
+        previous, self.files = self.files, files or self.files
         try:
             verb, args = validate(request)
             handler = self.verb_handlers.get(verb.name)
@@ -603,6 +613,8 @@ class GcsCore(Replanning):
         except CommandError:
             self.stats["command_errors"] += 1
             raise
+        finally:
+            self.files = previous
 
     def status(self, now_s: float, vid: int | None = None) -> dict:
         """The fleet's status (one vessel's with ``vid``): vessels, plans, every counter."""

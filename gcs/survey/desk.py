@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 
 from ..core import Alive, CommandError, Publish
-from ..errors import SurveyError
+from ..errors import OperatorFileError, SurveyError
 from .book import SurveyBook
 from .record import coverage_payload, lines_payload, plan_payload
 
@@ -93,7 +93,7 @@ class SurveyDesk:
         return self.status(book), actions
 
     def _start(self, sid: str, args: dict, now_s: float) -> tuple[dict, list]:
-        from planner.errors import PlannerError
+        from planner.errors import FileRefusedError, PlannerError
         from planner.survey_area import plan_lines, swath_from_depth_m
         from planner.survey_io import import_run_lines, load_area
 
@@ -108,18 +108,21 @@ class SurveyDesk:
         if sid in self.surveys:  # resume a stopped survey on these boats
             return self.status(self.surveys[sid]), self._reallocate(self.surveys[sid], vids, now_s)
         try:
-            area = load_area(args["area"], self.core.config.origin)
+            files = self.core.files
+            area = files.loaded("area", args["area"]) or load_area(args["area"], self.core.config.origin, files)
             swath = args.get("swath_m", 40.0)
             if "depth_m" in args:
                 swath = swath_from_depth_m(args["depth_m"], math.radians(args.get("swath_angle_deg", 120.0)))
             overlap = args.get("overlap", 0.1)
             if "lines" in args:
-                lines = import_run_lines(args["lines"], self.core.config.origin, swath, overlap)
+                lines = import_run_lines(args["lines"], self.core.config.origin, swath, overlap, files=files)
             else:
                 heading = args.get("line_heading_deg")
                 lines = plan_lines(area.area, swath, overlap, water=area.water, limits=self.core.config.limits,
                                    heading_rad=None if heading is None else math.radians(90.0 - heading))
             book = SurveyBook(sid, area.area, area.water, lines, self.core.config.limits)
+        except FileRefusedError as exc:
+            raise OperatorFileError(f"survey: {exc}", "survey", "area" if exc.what == "area" else "lines") from None
         except (PlannerError, SurveyError, OSError) as exc:
             raise CommandError(f"survey: {exc}", "survey", "area") from exc
         actions = self._reallocate(book, vids, now_s)

@@ -15,6 +15,8 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
+from planner.files import TRUSTED
+
 from ..errors import CommandError, StoreError, SurveyError
 from .desk import DeskConfig, SurveyDesk
 from .record import from_record, to_record
@@ -77,7 +79,7 @@ class SurveyShell:
             if self.config.line_heading_deg is not None:
                 request["line_heading_deg"] = self.config.line_heading_deg
             try:
-                _, actions = self.core.command(request, now_s)
+                _, actions = self.core.command(request, now_s, files=TRUSTED)  # the config's own: trusted
                 self._execute(actions)
             except CommandError as exc:
                 log.error("configured survey %r: %s", self.config.id, exc)

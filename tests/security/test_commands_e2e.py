@@ -23,7 +23,7 @@ from tests.gcs.test_commands import _fuzz_request
 
 pytestmark = pytest.mark.e2e
 PY = [sys.executable, "-m", "gcs.cli"]
-TYPED = {"CommandError", "CommandRefused", "CommandPayloadError"}
+TYPED = {"CommandError", "OperatorFileError", "CommandRefused", "CommandPayloadError"}
 
 
 def test_killer_commands_huge_and_deep_payloads_and_fuzz_get_typed_errors_and_the_gcs_lives() -> None:
