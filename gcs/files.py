@@ -34,15 +34,24 @@ MAX_READS = 2
 
 @dataclass(frozen=True)
 class ReadAhead(FileAccess):
-    """A :class:`FileAccess` that keeps what it read and parsed, and serves it again from memory."""
+    """A :class:`FileAccess` that reads through ``source`` and keeps what it read and parsed, to
+    serve it again from memory."""
 
+    source: FileAccess = FileAccess(folders=())
     texts: dict = field(default_factory=dict, compare=False)
     parsed: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def trusted(self) -> bool:
+        return self.source.trusted
+
+    def locate(self, name, what, bundled=None, base=None) -> tuple[Path, str]:
+        return self.source.locate(name, what, bundled, base)
 
     def read(self, name, what, bundled=None, base=None) -> OpenedFile:
         key = (str(name), what, base)
         if key not in self.texts:
-            self.texts[key] = super().read(name, what, bundled, base)
+            self.texts[key] = self.source.read(name, what, bundled, base)
         return self.texts[key]
 
     def loaded(self, what: str, name) -> object | None:
@@ -86,7 +95,7 @@ class OperatorFiles:
             raise OperatorFileError(f"{verb}: the GCS is still reading other files; try again", verb, wanted[0][0])
         loop = asyncio.get_running_loop()
         done: asyncio.Future = loop.create_future()
-        ahead = ReadAhead(self.access.folders, self.access.max_bytes)
+        ahead = ReadAhead(self.access.folders, self.access.max_bytes, source=self.access)
 
         def work() -> None:
             try:
@@ -96,7 +105,10 @@ class OperatorFiles:
                 result = exc
             finally:
                 self._slots.release()
-            loop.call_soon_threadsafe(_settle, done, result)
+            try:
+                loop.call_soon_threadsafe(_settle, done, result)
+            except RuntimeError:  # the loop closed while a timed-out read hung: nobody waits
+                pass
 
         threading.Thread(target=work, name=f"oceano-files-{verb}", daemon=True).start()
         try:

@@ -88,6 +88,23 @@ def test_assign_outside_the_geofence_is_refused() -> None:
     core.command({"verb": "assign", "vessel": 1, "waypoints": [[x0, y0], [x0 + 100, y0]]}, 1.0)
 
 
+def test_a_bundled_mission_name_is_assigned_as_its_file_is(tmp_path) -> None:
+    """Issue 28: ``assign mission=limfjord`` read a file called ``limfjord``; ``plan limfjord`` works."""
+    from planner import bundled_mission_path
+
+    core = _core()
+    by_file = core.command({"verb": "assign", "vessel": 1, "mission": str(bundled_mission_path())}, 1.0)[0]
+    by_name = core.command({"verb": "assign", "vessel": 1, "mission": "limfjord"}, 1.0)[0]
+    assert by_name["points"] == by_file["points"] > 100
+    from planner.files import FileAccess
+
+    core.files = FileAccess((str(tmp_path),))  # an operator's reader: bundled names still work
+    assert core.command({"verb": "assign", "vessel": 1, "mission": "limfjord"}, 1.0)[0]["points"] == by_file["points"]
+    err = _refused(core, {"verb": "assign", "vessel": 1, "mission": str(bundled_mission_path().parent.parent)},
+                   "mission")
+    assert type(err).__name__ == "OperatorFileError" and "not a file in the allowed mission folders" in str(err)
+
+
 def test_vessel_is_honoured_by_status_and_refused_by_set_rates() -> None:
     core = _core(1, 2)
     result, _ = core.command({"verb": "status", "vessel": 2}, 1.0)
