@@ -149,7 +149,7 @@ def describe(summary: dict) -> list[str]:
                      f"{min(shares, default=0):.0%} of the states the GCS published")
     ended = {"finished": "the survey is complete" if "survey" in summary else "every boat finished",
              "time": "time ran out",
-             "interrupted": "interrupted"}.get(summary.get("ended"), summary.get("ended"))
+             "interrupted": "interrupted", "terminated": "stopped by SIGTERM"}.get(summary.get("ended"), summary.get("ended"))
     speed = summary["config"]["speed"]
     lines.append(f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} wall s "
                  f"(x{speed:g}): {ended}")
@@ -160,10 +160,9 @@ def run(args: argparse.Namespace) -> int:
     import json
     import signal
     import sys
-    import threading
     from pathlib import Path
 
-    from gcs.demo import DemoConfig, DemoError, run_demo
+    from gcs.demo import DemoConfig, DemoError, StopRequest, run_demo
 
     if args.standard_boats < 0:
         print("oceano demo: --standard-boats >= 0 please", file=sys.stderr)
@@ -184,13 +183,14 @@ def run(args: argparse.Namespace) -> int:
                      seed=args.seed, standard_boats=args.standard_boats, consoles=args.consoles,
                      table_console=not args.no_table and tty, zenoh_port=args.zenoh_port,
                      web_port=args.web_port or None)
-    stop = threading.Event()
+    stop = StopRequest()
 
-    def on_sigint(signum, frame) -> None:
-        stop.set()  # the first: stop the fleet and write what ran
-        signal.signal(signal.SIGINT, signal.default_int_handler)  # the second: abort
+    def on_stop(signum, frame) -> None:
+        # the first SIGINT or SIGTERM: stop the fleet and write what ran; the second: abort
+        stop.request("terminated" if signum == signal.SIGTERM else "interrupted")
+        signal.signal(signum, signal.default_int_handler)
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
+    previous = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     show = _Bars() if tty and not args.json else _Lines()
     try:
         with show:
@@ -206,7 +206,8 @@ def run(args: argparse.Namespace) -> int:
         print("oceano demo: aborted; every process killed, nothing written", file=sys.stderr)
         return 130
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     wrote = [str(cfg.summary_path), *summary.get("plots", [])]
     if args.json:
         print(json.dumps(summary))
@@ -214,8 +215,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         print("\n".join(describe(summary)))
         print(f"wrote {', '.join(wrote)}")
-    if summary.get("ended") == "interrupted":
-        return 130
+    if summary.get("ended") in ("interrupted", "terminated"):
+        return 130 if summary["ended"] == "interrupted" else 143  # 128 + the signal, as a shell says
     if "survey" in summary:  # the dropped boat never finishes: the survey is the task
         return 0 if (summary["survey"] or {}).get("complete") else 1
     return 0 if all(b.get("finished") for b in summary["boats"].values()) else 1

@@ -281,7 +281,7 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finis
               wall_s: float | None = None) -> dict:
     """The summary of a run in ``cfg.out``.
 
-    ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``); ``simulated_s``
+    ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``, ``terminated``); ``simulated_s``
     is the simulated time the boats actually ran (the longest true track), ``duration_s`` the limit.
     """
     out: dict = {"boats": {}, "config": {"boats": cfg.boats, "standard_boats": cfg.standard_boats, "loss": cfg.loss,

@@ -23,9 +23,10 @@ slots and timeouts keep their meaning in simulated seconds; ``duration_s`` is si
 the boats are given it (``oceano sim --duration``) and stop on their own clock, which ends the run.
 
 While it runs, :func:`run_demo` hands a :class:`Progress` to its caller every half wall second
-(the CLI draws it); setting the ``stop`` event it is given (the CLI's Ctrl-C) ends the run as
-running out of time does: the fleet is stopped, then the summary and the plots are written of
-what ran. A KeyboardInterrupt instead (the second Ctrl-C) kills the processes and writes nothing.
+(the CLI draws it); setting the ``stop`` event it is given (the CLI's Ctrl-C or SIGTERM: a
+:class:`StopRequest`, which says which) ends the run as running out of time does: the fleet is
+stopped, then the summary and the plots are written of what ran. A KeyboardInterrupt instead (the
+same signal a second time) kills the processes and writes nothing.
 """
 
 from __future__ import annotations
@@ -127,6 +128,19 @@ class Progress:
         return sum(b.finished for b in self.boats)
 
 
+class StopRequest(threading.Event):
+    """Set to end a run early; :attr:`how` says why, as the summary's ``ended`` will
+    (``"interrupted"``: Ctrl-C, SIGINT; ``"terminated"``: SIGTERM)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.how = "interrupted"
+
+    def request(self, how: str) -> None:
+        self.how = how
+        self.set()
+
+
 class Processes:
     """Child processes, stopped (SIGINT, then SIGKILL) in reverse order of start.
 
@@ -149,7 +163,7 @@ class Processes:
 
     def check(self) -> None:
         for name, proc, _ in self.procs:
-            if proc.poll() is not None and proc.returncode not in (0, -signal.SIGINT):
+            if proc.poll() is not None and proc.returncode not in (0, -signal.SIGINT, -signal.SIGTERM):
                 tail = (self.out / f"{name}.log").read_text()[-2000:] if (self.out / f"{name}.log").exists() else ""
                 raise DemoError(f"{name} exited with {proc.returncode}:\n{tail}")
 
@@ -242,7 +256,7 @@ _GRACE_WALL_S = 15.0
 
 def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
              on_progress: Callable[[Progress], None] | None = None,
-             stop: threading.Event | None = None) -> dict:
+             stop: StopRequest | None = None) -> dict:
     """Run the whole demo; return the summary (also written to ``cfg.summary_path``).
 
     Parameters
@@ -252,8 +266,8 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
         Gets a line for each thing that happens (the end of the run, plots that failed).
     on_progress : callable, optional
         Gets a :class:`Progress` every half wall second.
-    stop : threading.Event, optional
-        Set it to end the run early (the summary still comes, ``ended = "interrupted"``).
+    stop : StopRequest, optional
+        Set it to end the run early (the summary still comes, ``ended`` = its ``how``).
 
     Raises
     ------
@@ -266,7 +280,7 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
     for stale in ("states.jsonl", "gcs.tlog", "truth_std.npz", "link_std.json", "sim_summary.json",
                   "sim_std_summary.json"):
         (cfg.out / stale).unlink(missing_ok=True)
-    stop = stop or threading.Event()
+    stop = stop or StopRequest()
     procs = Processes(cfg.out)
     t0 = time.monotonic()
     try:
@@ -325,7 +339,7 @@ def _check_port_free(port: int) -> None:
                             f"choose another port with --zenoh-port N") from None
 
 
-def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Event) -> tuple[str, dict[int, dict]]:
+def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest) -> tuple[str, dict[int, dict]]:
     """Start the processes and watch the states until the end; returns how it ended and the last states."""
     gcs_port, boats_port = free_udp_port(), free_udp_port()
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
@@ -406,9 +420,9 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
             log(f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s")
             return "finished", latest
         if stop.is_set():
-            log(f"interrupted after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
-                "(Ctrl-C again aborts)")
-            return "interrupted", latest
+            log(f"{stop.how} after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
+                f"({'Ctrl-C' if stop.how == 'interrupted' else 'the same signal'} again aborts)")
+            return stop.how, latest
         if procs.exited("sim", "sim_std") or time.monotonic() - t_sim0 > wall_limit_s:
             log(f"time ran out ({cfg.duration_s:g} simulated s); "
                 f"{progress.finished} of {n_all} boats finished")

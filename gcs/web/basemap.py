@@ -35,11 +35,11 @@ def _rings(poly: Polygon) -> list:
 
 
 def load_basemap(source: str) -> BaseMap:
-    """The base map of a mission file or bundled mission name; raises :class:`planner.PlannerError`."""
+    """The base map of a mission file or bundled mission name (resolved and read as every command
+    does, :mod:`planner.files`: a regular file, capped); raises :class:`planner.PlannerError`."""
     from planner import load_mission
-    from planner.mission import resolve_mission
 
-    mission = load_mission(resolve_mission(source))
+    mission = load_mission(source)
     fence = mission.geofence
     polys = [] if fence is None else list(fence.geoms) if isinstance(fence, MultiPolygon) else [fence]
     return BaseMap(name=mission.name or str(source), origin_lat_deg=mission.origin.lat_deg,
