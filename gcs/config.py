@@ -444,6 +444,8 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
     zfiles = {k: str(_resolve(base, getattr(z, k))) for k in ("users_file", "password_file") if getattr(z, k)}
     if zfiles:
         changes["zenoh"] = replace(z, **zfiles)
+    from planner.mission import BUNDLED_MISSIONS
+
     missions = []
     for i, m in enumerate(cfg.missions):
         mw = f"{w}: mission[{i}]"
@@ -452,8 +454,11 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
         except VesselIdError as exc:
             raise ConfigError(f"{mw}.vessel: {exc}") from None
         path = _resolve(base, m.file)
+        if not path.exists() and m.file in BUNDLED_MISSIONS:
+            missions.append(m)  # a bundled name, read as every command reads it (planner.files)
+            continue
         if not path.exists():
-            raise ConfigError(f"{mw}.file = {m.file!r}: no such file ({path})")
+            raise ConfigError(f"{mw}.file = {m.file!r}: no such file ({path}), and not a bundled mission")
         missions.append(replace(m, file=str(path)))
     changes["missions"] = tuple(missions)
     sv = cfg.survey

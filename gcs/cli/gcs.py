@@ -80,6 +80,7 @@ def build_config(args: argparse.Namespace):
     from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, load_config, replace
     from gcs.vessel_id import VesselIdError
     from gcs.vessel_id import check as check_vessel
+    from planner.mission import BUNDLED_MISSIONS
 
     cfg = load_config(args.config) if args.config else GcsConfig()
     def links(flag: str, texts: list[str], kind: str) -> tuple[LinkConfig, ...]:
@@ -165,8 +166,9 @@ def build_config(args: argparse.Namespace):
     missions = list(cfg.missions)
     for spec in args.mission:
         vid, sep, file = spec.partition(":")
-        if not sep or not vid.isdigit() or not Path(file).exists():
-            raise ConfigError(f"--mission {spec!r}: expected VESSEL:FILE with an existing file")
+        if not sep or not vid.isdigit() or not (Path(file).exists() or file in BUNDLED_MISSIONS):
+            raise ConfigError(f"--mission {spec!r}: expected VESSEL:FILE with an existing file or a bundled "
+                              f"mission ({', '.join(sorted(BUNDLED_MISSIONS))})")
         try:
             missions.append(MissionConfig(check_vessel(int(vid)), file))
         except VesselIdError as exc:

@@ -110,3 +110,18 @@ def test_named_files_and_allowed_folders(tmp_path) -> None:
     assert allowed_folders(("x",), [str(tmp_path / "a.toml")]) == ("x",)
     assert issubclass(FileRefusedError, MissionFileError) and issubclass(OperatorFileError, ValueError)
     assert Path(bundled_mission_path()).exists()
+
+
+def test_the_paths_table_resolves_its_folders_and_refuses_a_missing_one(tmp_path) -> None:
+    from gcs.config import ConfigError, config_from_dict
+
+    (tmp_path / "missions").mkdir()
+    cfg = config_from_dict({"paths": {"missions": ["missions"], "max_file_bytes": 65536}}, "gcs.toml", base=tmp_path)
+    assert cfg.paths.missions == (str(tmp_path / "missions"),) and cfg.paths.max_file_bytes == 65536
+    assert config_from_dict({}, "gcs.toml").paths.missions is None  # default: the GCS's own files' folders
+    with pytest.raises(ConfigError, match="paths.missions: .* is not a directory"):
+        config_from_dict({"paths": {"missions": ["nowhere"]}}, "gcs.toml", base=tmp_path)
+    with pytest.raises(ConfigError, match="max_file_bytes"):
+        config_from_dict({"paths": {"max_file_bytes": 10}}, "gcs.toml")
+    bundled = config_from_dict({"mission": [{"vessel": 1, "file": "limfjord"}]}, "gcs.toml", base=tmp_path)
+    assert bundled.missions[0].file == "limfjord"  # a bundled name, in a config as in a command
