@@ -35,7 +35,8 @@ DEFAULT_MAX_FILE_BYTES = 4 * 1024 * 1024
 
 @dataclass(frozen=True)
 class OpenedFile:
-    """A file read whole: its text, its real path (for relative names inside it) and its label.
+    """A file read whole: its text, its real path (every link resolved: the folder that relative
+    names inside it are relative to) and its label.
 
     ``label`` is what messages call the file: the name as given for an untrusted name (never its
     real path), the path for a trusted one.
@@ -126,7 +127,7 @@ class FileAccess:
         return [Path(folder) / p for folder in self.folders or ()]
 
     def _inside(self, real: Path) -> bool:
-        roots = [Path(os.path.realpath(f)) for f in self.folders or ()] + [bundled_path("")]
+        roots = [Path(os.path.realpath(f)) for f in (*(self.folders or ()), bundled_path(""))]
         return any(real == root or root in real.parents for root in roots)
 
     def _refused(self, label: str, what: str) -> FileRefusedError:
@@ -136,11 +137,13 @@ class FileAccess:
 
     def _read(self, path: Path, label: str, what: str) -> OpenedFile:
         # stat first so that a device is never opened (opening one may act: a tape rewinds,
-        # a serial port raises DTR); fstat again after opening, in case it was swapped meanwhile
+        # a serial port raises DTR); fstat again after opening, in case it was swapped meanwhile.
+        # The real path is opened: a link the checks followed is not followed again if swapped.
+        real = os.path.realpath(path)
         try:
-            if not stat.S_ISREG(os.stat(path).st_mode):
+            if not stat.S_ISREG(os.stat(real).st_mode):
                 raise self._refused(label, what)
-            fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | os.O_CLOEXEC)
+            fd = os.open(real, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | os.O_CLOEXEC)
         except FileRefusedError:
             raise
         except OSError as exc:
@@ -172,7 +175,7 @@ class FileAccess:
             text = b"".join(chunks).decode("utf-8")
         except UnicodeDecodeError as exc:
             raise FileRefusedError(f"{what} {label!r}: not UTF-8 text (byte {exc.start})", what) from None
-        return OpenedFile(text, path, label)
+        return OpenedFile(text, Path(real), label)
 
 
 #: The trusted reader: command lines and config files of the person who starts the process.

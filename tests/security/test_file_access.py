@@ -125,3 +125,8 @@ def test_the_paths_table_resolves_its_folders_and_refuses_a_missing_one(tmp_path
         config_from_dict({"paths": {"max_file_bytes": 10}}, "gcs.toml")
     bundled = config_from_dict({"mission": [{"vessel": 1, "file": "limfjord"}]}, "gcs.toml", base=tmp_path)
     assert bundled.missions[0].file == "limfjord"  # a bundled name, in a config as in a command
+
+
+def test_the_trusted_reader_follows_a_link_the_person_who_starts_the_gcs_gives(tmp_path) -> None:
+    (tmp_path / "alias.toml").symlink_to(bundled_mission_path())
+    assert load_mission(tmp_path / "alias.toml").name == load_mission("limfjord").name
