@@ -82,7 +82,7 @@ def _one_target(args: dict) -> None:
     if "mission" in args and "waypoints" in args:
         raise CommandError("assign: give 'mission' or 'waypoints', not both", "assign", "mission")
     if "mission" not in args and "waypoints" not in args:
-        raise CommandError("assign: needs 'mission' (a mission file on the GCS host) or 'waypoints' "
+        raise CommandError("assign: needs 'mission' (a mission file or a bundled mission's name) or 'waypoints' "
                            "([[x_m, y_m], ...] in the fleet's local ENU frame)", "assign", "waypoints")
 
 
@@ -117,7 +117,8 @@ VERBS: dict[str, Verb] = {v.name: v for v in (
          (_vessel("only this vessel", required=False),)),
     Verb("assign", "plan a path for a vessel and start uplinking it",
          (_vessel(),
-          Arg("mission", "text", "a mission file (TOML or GeoJSON) on the GCS host"),
+          Arg("mission", "text", "a mission file (TOML or GeoJSON) in the GCS's [paths] missions folders, "
+                                   "or a bundled mission (limfjord)"),
           Arg("waypoints", "points", "waypoints in the fleet's local ENU frame (m)"),
           Arg("offset_m", "point", "shift of a mission file's waypoints (m, east and north)"),
           Arg("closed", "bool", "return to the first waypoint"),
@@ -134,14 +135,16 @@ VERBS: dict[str, Verb] = {v.name: v for v in (
     Verb("survey", "a fleet survey: start it on vessels, its status, reallocate its lines, stop it",
          (Arg("action", "choice", "what to do (default start)"),
           Arg("id", "text", "the survey's name (default 'survey')"),
-          Arg("area", "text", "an area file (GeoJSON) on the GCS host, or a bundled area (limfjord)"),
+          Arg("area", "text", "an area file (GeoJSON) in the GCS's [paths] missions folders, or a bundled "
+                                "area (limfjord)"),
           Arg("vessels", "vessels", "the vessels that sail it (start; reallocate: default the survey's)"),
           Arg("swath_m", "number", "sensor swath width (m)", lo=0.5, hi=2_000.0),
           Arg("depth_m", "number", "constant depth: the swath is 2 depth tan(angle/2) (m)", lo=0.1, hi=11_000.0),
           Arg("swath_angle_deg", "number", "multibeam swath angle with depth_m (degrees)", lo=1.0, hi=179.0),
           Arg("overlap", "number", "swath overlap fraction", lo=0.0, hi=0.9),
           Arg("line_heading_deg", "number", "line direction, degrees clockwise from north", lo=-360.0, hi=360.0),
-          Arg("lines", "text", "run-lines to import (GeoJSON with line_id, or CSV) on the GCS host")),
+          Arg("lines", "text", "run-lines to import (GeoJSON with line_id, or CSV) in the GCS's [paths] "
+                                 "missions folders")),
          _survey_args),
     Verb("set_rates", "telemetry rate and cycle of every network's link plan (fleet-wide: no vessel)",
          (Arg("rate_hz", "number", "samples per second per vessel", lo=MIN_RATE_HZ, hi=MAX_RATE_HZ),
