@@ -1,4 +1,4 @@
-"""Files an operator names over the bus (``assign mission=``): a FIFO, ``/dev/zero``, a path out
+"""Files an operator names over the bus (``assign mission=``, ``survey area= lines=``): a FIFO, ``/dev/zero``, a path out
 of the allowed folders, a missing one and a symbolic link out are refused at once with one
 message that tells nothing of the host's files, while ``status`` goes on answering; a bundled name
 (``limfjord``) and a file in the allowed folder work. Against a real ``oceano gcs`` over Zenoh."""
@@ -75,11 +75,16 @@ def test_named_files_are_refused_at_once_alike_and_status_goes_on(tmp_path) -> N
 
             watcher = threading.Thread(target=keep_asking)
             watcher.start()
-            replies = {}
+            replies, surveys = {}, {}
             for name in (str(fifo), "/dev/zero", str(outside), str(allowed.parent / "nope.toml"),
                          str(allowed.parent / "out.toml"), "../elsewhere/survey.toml", "pipe.toml"):
                 t = time.monotonic()
                 replies[name] = ask({"verb": "assign", "vessel": 1, "mission": name}, 15.0), time.monotonic() - t
+            for kind in ("area", "lines"):  # the survey's loaders share the path
+                t = time.monotonic()
+                surveys[kind] = (ask({"verb": "survey", "id": kind, "vessels": [1], "area": str(fifo)}
+                                     | ({"lines": "/dev/zero", "area": "limfjord"} if kind == "lines" else {}), 15.0),
+                                 time.monotonic() - t)
             wait_until(lambda: len(answered) >= 3, "status replies alongside", [gcs])
             stop.set()
             watcher.join()
@@ -99,9 +104,14 @@ def test_named_files_are_refused_at_once_alike_and_status_goes_on(tmp_path) -> N
         assert reply["error"]["type"] == "OperatorFileError", (name, reply)
         # one message for missing, forbidden and not regular: only the name as given, no host path
         assert reply["error"]["message"] == f"assign: mission {name!r}: {REFUSED}", reply
+    for kind, (reply, took_s) in surveys.items():
+        name = str(fifo) if kind == "area" else "/dev/zero"
+        assert not reply["ok"] and took_s <= REFUSAL_BOUND_S, (kind, took_s, reply)
+        assert reply["error"] == {"type": "OperatorFileError", "message":
+                                  f"survey: {kind} {name!r}: not a file in the allowed {kind} folders"}, reply
     assert all(ok for ok, _ in answered) and max(s for _, s in answered) <= REFUSAL_BOUND_S, answered
     assert good["ok"] and relative["ok"] and by_name["ok"], (good, relative, by_name)
     assert by_name["result"]["points"] == good["result"]["points"] > 100  # the same mission, by its name
     assert "limfjord" in BUNDLED_MISSIONS
     files = status["service"]["files"]
-    assert files["refused"] == len(replies) and files["read"] == 3 and files["timeouts"] == 0, files
+    assert files["refused"] == len(replies) + len(surveys) and files["read"] == 3 and files["timeouts"] == 0, files
