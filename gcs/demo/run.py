@@ -167,25 +167,31 @@ class Processes:
                 tail = (self.out / f"{name}.log").read_text()[-2000:] if (self.out / f"{name}.log").exists() else ""
                 raise DemoError(f"{name} exited with {proc.returncode}:\n{tail}")
 
-    def stop(self, name: str | None = None, timeout_s: float = 15.0) -> None:
-        for n, proc, log in reversed(self.procs):
-            if name is not None and n != name:
-                continue
+    def stop(self, name: str | None = None, timeout_s: float = 15.0, but: str | None = None) -> None:
+        """SIGINT to ``name`` (None: every process but ``but``, all at once, so that the stop takes
+        as long as the slowest rather than their sum), then SIGKILL to any still there after ``timeout_s``."""
+        chosen = [(n, proc, log) for n, proc, log in reversed(self.procs)
+                  if (n == name if name is not None else n != but)]
+        for _, proc, _ in chosen:
             if proc.poll() is None:
                 try:
                     os.killpg(proc.pid, signal.SIGINT)
                 except ProcessLookupError:
                     pass
-                try:
-                    proc.wait(timeout_s)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                    proc.wait()
+        deadline = time.monotonic() + timeout_s
+        for _, proc, log in chosen:
+            try:
+                proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
             if log:
                 log.close()
 
     def stop_all(self) -> None:
-        self.stop()
+        """Every process, one after the other in reverse order of start."""
+        for name in dict.fromkeys(n for n, _, _ in reversed(self.procs)):
+            self.stop(name)
 
     def exited(self, *names: str) -> bool:
         """Whether any of the processes ``names`` (those started) has ended."""
@@ -313,10 +319,12 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
 
 
 def _stop_fleet(procs: Processes) -> None:
-    """The boats first (they write their truth), then the relays, consoles and the GCS."""
+    """The boats first (they write their truth), then the relays and consoles together, the GCS
+    last (it hosts the consoles' Zenoh router, and no frame reaches it while it stops)."""
     procs.stop("sim")
     procs.stop("sim_drop")
     procs.stop("sim_std")
+    procs.stop(but="gcs")
     procs.stop_all()
 
 
