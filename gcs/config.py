@@ -494,6 +494,7 @@ def _resolve(base: Path | None, value: str) -> Path:
 
 
 __all__ = ["AdmissionConfig", "CommandLimits", "ConfigError", "GcsConfig", "LinkConfig", "MavlinkOutConfig",
-           "MissionConfig", "OriginConfig", "PathsConfig", "PlannerConfig", "RadioConfig", "RegistryConfig", "SurveyConfig",
+           "MissionConfig", "OriginConfig", "PathsConfig", "PlannerConfig", "RadioConfig", "RegistryConfig",
+           "SurveyConfig",
            "ZenohConfig",
            "config_from_dict", "load_config", "replace"]

@@ -148,8 +148,8 @@ def describe(summary: dict) -> list[str]:
         lines.append(f"consoles: {len(shares)} recording, each received at least "
                      f"{min(shares, default=0):.0%} of the states the GCS published")
     ended = {"finished": "the survey is complete" if "survey" in summary else "every boat finished",
-             "time": "time ran out",
-             "interrupted": "interrupted", "terminated": "stopped by SIGTERM"}.get(summary.get("ended"), summary.get("ended"))
+             "time": "time ran out", "interrupted": "interrupted",
+             "terminated": "stopped by SIGTERM"}.get(summary.get("ended"), summary.get("ended"))
     speed = summary["config"]["speed"]
     lines.append(f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} wall s "
                  f"(x{speed:g}): {ended}")

@@ -58,7 +58,8 @@ def _ports(cmdlines: list[list[str]]) -> set[tuple[str, int]]:
         found |= {("tcp", int(p)) for p in re.findall(r"--listen 127\.0\.0\.1:(\d+)", text)}
         for i, a in enumerate(args[:-1]):
             if a == "--config":
-                found |= {("udp", int(p)) for p in re.findall(r"udpin:127\.0\.0\.1:(\d+)", Path(args[i + 1]).read_text())}
+                config = Path(args[i + 1]).read_text()
+                found |= {("udp", int(p)) for p in re.findall(r"udpin:127\.0\.0\.1:(\d+)", config)}
     return found
 
 

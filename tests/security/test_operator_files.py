@@ -1,7 +1,8 @@
-"""Files an operator names over the bus (``assign mission=``, ``survey area= lines=``): a FIFO, ``/dev/zero``, a path out
-of the allowed folders, a missing one and a symbolic link out are refused at once with one
-message that tells nothing of the host's files, while ``status`` goes on answering; a bundled name
-(``limfjord``) and a file in the allowed folder work. Against a real ``oceano gcs`` over Zenoh."""
+"""Files an operator names over the bus (``assign mission=``, ``survey area= lines=``): a FIFO,
+``/dev/zero``, a path out of the allowed folders, a missing one and a symbolic link out are refused
+at once with one message that tells nothing of the host's files, while ``status`` goes on
+answering; a bundled name (``limfjord``) and a file in the allowed folder work. Against a real
+``oceano gcs`` over Zenoh."""
 
 from __future__ import annotations
 
