@@ -100,9 +100,7 @@ class GcsCore(Replanning):
         self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
                         "not_in_roster": 0, "reserved_sysid": 0}
         self.transmitter = Transmitter(self.registry, self.keys, config.timing, self.stats)
-        #: Reads the files commands name (missions, survey areas and lines): the trusted reader until
-        #: a shell that serves operators gives its folder-bound one (gcs.service); one command may
-        #: bring its own (``command(files=)``).
+        #: Reads the files commands name: trusted until a shell serving operators binds it (gcs.service).
         self.files: FileAccess = TRUSTED
         #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> handler(args, now_s).
         self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
@@ -596,8 +594,7 @@ class GcsCore(Replanning):
 
         The request is validated first (:func:`gcs.core.commands.validate`), and every verb plans
         what it changes before it changes anything: a refused command leaves the configuration,
-        the plans and the missions as they were. ``files`` reads the files this command names
-        instead of :attr:`files` (the shell's files read ahead off its loop, or its own config's).
+        the plans and the missions as they were. ``files``: this command's reader (:mod:`gcs.files`).
         """
         self.stats["commands"] += 1
         previous, self.files = self.files, files or self.files
