@@ -23,9 +23,10 @@ slots and timeouts keep their meaning in simulated seconds; ``duration_s`` is si
 the boats are given it (``oceano sim --duration``) and stop on their own clock, which ends the run.
 
 While it runs, :func:`run_demo` hands a :class:`Progress` to its caller every half wall second
-(the CLI draws it); setting the ``stop`` event it is given (the CLI's Ctrl-C) ends the run as
-running out of time does: the fleet is stopped, then the summary and the plots are written of
-what ran. A KeyboardInterrupt instead (the second Ctrl-C) kills the processes and writes nothing.
+(the CLI draws it); setting the ``stop`` event it is given (the CLI's Ctrl-C or SIGTERM: a
+:class:`StopRequest`, which says which) ends the run as running out of time does: the fleet is
+stopped, then the summary and the plots are written of what ran. A KeyboardInterrupt instead (the
+same signal a second time) kills the processes and writes nothing.
 """
 
 from __future__ import annotations
@@ -127,6 +128,19 @@ class Progress:
         return sum(b.finished for b in self.boats)
 
 
+class StopRequest(threading.Event):
+    """Set to end a run early; :attr:`how` says why, as the summary's ``ended`` will
+    (``"interrupted"``: Ctrl-C, SIGINT; ``"terminated"``: SIGTERM)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.how = "interrupted"
+
+    def request(self, how: str) -> None:
+        self.how = how
+        self.set()
+
+
 class Processes:
     """Child processes, stopped (SIGINT, then SIGKILL) in reverse order of start.
 
@@ -149,29 +163,35 @@ class Processes:
 
     def check(self) -> None:
         for name, proc, _ in self.procs:
-            if proc.poll() is not None and proc.returncode not in (0, -signal.SIGINT):
+            if proc.poll() is not None and proc.returncode not in (0, -signal.SIGINT, -signal.SIGTERM):
                 tail = (self.out / f"{name}.log").read_text()[-2000:] if (self.out / f"{name}.log").exists() else ""
                 raise DemoError(f"{name} exited with {proc.returncode}:\n{tail}")
 
-    def stop(self, name: str | None = None, timeout_s: float = 15.0) -> None:
-        for n, proc, log in reversed(self.procs):
-            if name is not None and n != name:
-                continue
+    def stop(self, name: str | None = None, timeout_s: float = 15.0, but: str | None = None) -> None:
+        """SIGINT to ``name`` (None: every process but ``but``, all at once, so that the stop takes
+        as long as the slowest rather than their sum), then SIGKILL to any still there after ``timeout_s``."""
+        chosen = [(n, proc, log) for n, proc, log in reversed(self.procs)
+                  if (n == name if name is not None else n != but)]
+        for _, proc, _ in chosen:
             if proc.poll() is None:
                 try:
                     os.killpg(proc.pid, signal.SIGINT)
                 except ProcessLookupError:
                     pass
-                try:
-                    proc.wait(timeout_s)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                    proc.wait()
+        deadline = time.monotonic() + timeout_s
+        for _, proc, log in chosen:
+            try:
+                proc.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
             if log:
                 log.close()
 
     def stop_all(self) -> None:
-        self.stop()
+        """Every process, one after the other in reverse order of start."""
+        for name in dict.fromkeys(n for n, _, _ in reversed(self.procs)):
+            self.stop(name)
 
     def exited(self, *names: str) -> bool:
         """Whether any of the processes ``names`` (those started) has ended."""
@@ -242,7 +262,7 @@ _GRACE_WALL_S = 15.0
 
 def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
              on_progress: Callable[[Progress], None] | None = None,
-             stop: threading.Event | None = None) -> dict:
+             stop: StopRequest | None = None) -> dict:
     """Run the whole demo; return the summary (also written to ``cfg.summary_path``).
 
     Parameters
@@ -252,8 +272,8 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
         Gets a line for each thing that happens (the end of the run, plots that failed).
     on_progress : callable, optional
         Gets a :class:`Progress` every half wall second.
-    stop : threading.Event, optional
-        Set it to end the run early (the summary still comes, ``ended = "interrupted"``).
+    stop : StopRequest, optional
+        Set it to end the run early (the summary still comes, ``ended`` = its ``how``).
 
     Raises
     ------
@@ -266,7 +286,7 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
     for stale in ("states.jsonl", "gcs.tlog", "truth_std.npz", "link_std.json", "sim_summary.json",
                   "sim_std_summary.json"):
         (cfg.out / stale).unlink(missing_ok=True)
-    stop = stop or threading.Event()
+    stop = stop or StopRequest()
     procs = Processes(cfg.out)
     t0 = time.monotonic()
     try:
@@ -299,10 +319,12 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
 
 
 def _stop_fleet(procs: Processes) -> None:
-    """The boats first (they write their truth), then the relays, consoles and the GCS."""
+    """The boats first (they write their truth), then the relays and consoles together, the GCS
+    last (it hosts the consoles' Zenoh router, and no frame reaches it while it stops)."""
     procs.stop("sim")
     procs.stop("sim_drop")
     procs.stop("sim_std")
+    procs.stop(but="gcs")
     procs.stop_all()
 
 
@@ -325,7 +347,7 @@ def _check_port_free(port: int) -> None:
                             f"choose another port with --zenoh-port N") from None
 
 
-def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Event) -> tuple[str, dict[int, dict]]:
+def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest) -> tuple[str, dict[int, dict]]:
     """Start the processes and watch the states until the end; returns how it ended and the last states."""
     gcs_port, boats_port = free_udp_port(), free_udp_port()
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
@@ -409,9 +431,9 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: threading.Ev
             log(f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s")
             return "finished", latest
         if stop.is_set():
-            log(f"interrupted after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
-                "(Ctrl-C again aborts)")
-            return "interrupted", latest
+            log(f"{stop.how} after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
+                f"({'Ctrl-C' if stop.how == 'interrupted' else 'the same signal'} again aborts)")
+            return stop.how, latest
         if procs.exited("sim", "sim_std") or time.monotonic() - t_sim0 > wall_limit_s:
             log(f"time ran out ({cfg.duration_s:g} simulated s); "
                 f"{progress.finished} of {n_all} boats finished")
