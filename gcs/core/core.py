@@ -526,15 +526,8 @@ class GcsCore(Replanning):
                     geofence=None) -> list[Action]:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
         v = self._vessel(vid)
-        spacing = spacing_m or self.config.spacing_m
-        wps = paths.join(v, np.asarray(waypoints_xy_m, float), self.config.join_distance_m)
-        paths.check_extent(vid, wps, spacing, closed, self.config)
-        try:
-            path, note = paths.plan_from_pose(v, wps, limits or self.config.limits, spacing, closed,
-                                              lambda p: paths.check_path(vid, p, self.config, geofence))
-        except PlannerError as exc:
-            raise CommandError(f"vessel {vid}: mission cannot be flown: {exc}", "assign", "waypoints") from exc
-        return self._install(v, path, note)
+        return self._install(v, *paths.plan_waypoints(v, waypoints_xy_m, self.config, closed=closed, limits=limits,
+                                                      spacing_m=spacing_m, geofence=geofence))
 
     def assign_mission_file(self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
                             ) -> list[Action]:
@@ -546,23 +539,7 @@ class GcsCore(Replanning):
             raise OperatorFileError(str(exc), "assign", "mission") from None
         except (PlannerError, OSError, ValueError) as exc:
             raise CommandError(f"mission {mission_path}: {exc}", "assign", "mission") from exc
-        from planner import to_geodetic, to_local
-
-        lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
-        x, y = to_local(lat, lon, self.config.origin)
-        wps = paths.join(v, np.column_stack((x, y)) + np.asarray(offset_m, float), self.config.join_distance_m)
-        paths.check_extent(vid, wps, self.config.spacing_m, mission.closed, self.config)
-        fence = None
-        if mission.geofence is not None and offset_m == (0.0, 0.0) and paths.same_frame(mission.origin,
-                                                                                        self.config.origin):
-            fence = mission.geofence  # the mission's own water, when it is in the fleet's frame
-        try:
-            path, note = paths.plan_from_pose(v, wps, mission.limits, self.config.spacing_m, mission.closed,
-                                              lambda p: paths.check_path(vid, p, self.config, fence))
-        except PlannerError as exc:
-            raise CommandError(f"vessel {vid}: mission {mission_path} cannot be flown: {exc}", "assign",
-                               "mission") from exc
-        return self._install(v, path, note)
+        return self._install(v, *paths.plan_mission(v, mission, mission_path, self.config, offset_m))
 
     def _install(self, v: Vessel, path, note: str | None = None) -> list[Action]:
         points = paths.wire_points(path)

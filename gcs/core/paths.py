@@ -131,6 +131,37 @@ def plan_from_pose(v: Vessel, waypoints: np.ndarray, limits: VehicleLimits, spac
     return path, note
 
 
+def plan_waypoints(v: Vessel, waypoints_xy_m: np.ndarray, c: CoreConfig, *, closed: bool = False,
+                   limits: VehicleLimits | None = None, spacing_m: float | None = None, geofence=None,
+                   what: str = "mission", field: str = "waypoints") -> tuple[PlannedPath, str | None]:
+    """Plan ``waypoints_xy_m`` (local ENU, m) for ``v`` from its pose, every check applied:
+    the path and its notice, or a CommandError naming ``what`` and the verb's ``field``."""
+    spacing = spacing_m or c.spacing_m
+    wps = join(v, np.asarray(waypoints_xy_m, float), c.join_distance_m)
+    check_extent(v.vid, wps, spacing, closed, c)
+    try:
+        return plan_from_pose(v, wps, limits or c.limits, spacing, closed,
+                              lambda p: check_path(v.vid, p, c, geofence))
+    except PlannerError as exc:
+        raise CommandError(f"vessel {v.vid}: {what} cannot be flown: {exc}", "assign", field) from exc
+
+
+def plan_mission(v: Vessel, mission, name: str, c: CoreConfig,
+                 offset_m: tuple[float, float] = (0.0, 0.0)) -> tuple[PlannedPath, str | None]:
+    """Plan a loaded :class:`planner.Mission` for ``v`` in the fleet's local frame (moved by
+    ``offset_m``, m); the mission's own water bounds it when it is drawn in the fleet's frame."""
+    from planner import to_geodetic, to_local
+
+    lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
+    x, y = to_local(lat, lon, c.origin)
+    fence = None
+    if mission.geofence is not None and offset_m == (0.0, 0.0) and same_frame(mission.origin, c.origin):
+        fence = mission.geofence  # the mission's own water, when it is in the fleet's frame
+    return plan_waypoints(v, np.column_stack((x, y)) + np.asarray(offset_m, float), c, closed=mission.closed,
+                          limits=mission.limits, spacing_m=c.spacing_m, geofence=fence,
+                          what=f"mission {name}", field="mission")
+
+
 def wire_points(path) -> np.ndarray:
     """The (M, 3) sub-waypoints (x m, y m, speed m/s) an uplink carries of a planned path."""
     points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
