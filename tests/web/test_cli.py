@@ -12,7 +12,7 @@ from gcs.demo import free_tcp_port
     (["--listen", "8080"], "--listen '8080': expected HOST:PORT"),
     (["--listen", "127.0.0.1:99999"], "expected HOST:PORT"),
     (["--max-rate", "0"], "--max-rate, --replay-speed and --command-timeout must be > 0"),
-    (["--mission", "atlantis"], "not a bundled mission; bundled missions: limfjord"),
+    (["--mission", "atlantis"], "no such mission file, and not a bundled mission (bundled: limfjord)"),
     (["--connect", "nonsense"], "--connect"),
     (["--user", "viewer"], "needs a password file"),
     (["--allow-host", "console.example:http"], "--allow-host 'console.example:http': expected NAME or NAME:PORT"),
