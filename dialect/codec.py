@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import BatchOverflowError, DialectDecodeError, DialectRangeError
+from .wrap import UINT32_RANGE, serial_delta
 
 HEADING_STEP_RAD = math.pi / 18000.0
 HEADING_COUNTS = 36000
@@ -273,7 +274,7 @@ def pack_batch(times_ms: list[int], counts: list[tuple[int, ...]], valids: list[
         prev = list(counts[0])
         columns: list[list[int]] = [[] for _ in range(1 + len(SAMPLE_FIELDS))]
         for k in range(1, n):
-            dt = times_ms[k] - times_ms[k - 1]
+            dt = serial_delta(times_ms[k], times_ms[k - 1], UINT32_RANGE)  # over the wrap: a step on
             if dt < 0:
                 raise DialectRangeError(
                     f"samples[{k}].time_boot_ms", times_ms[k], f">= {times_ms[k - 1]} (the sample before it)"
@@ -323,9 +324,7 @@ def unpack_batch(time0_ms: int, count: int, data: bytes) -> tuple[list[int], lis
         t = time0_ms
         for _ in range(count - 1):
             valid = valid0 if constant else r.get(8)
-            t += r.get(widths[0])
-            if t > UINT32_MAX:
-                raise DialectDecodeError("OCEANO_SAMPLE_BATCH", f"time {t} ms overflows uint32")
+            t = (t + r.get(widths[0])) % UINT32_RANGE  # time_boot_ms wraps after 49.7 days
             for i, (name, _, wrap, lo, hi) in enumerate(_DECODE):
                 q = prev[i] + r.get_signed(widths[i + 1])
                 if wrap:

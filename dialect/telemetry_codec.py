@@ -50,8 +50,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .codec import HEADING_COUNTS, SAMPLE_FIELDS, UINT32_MAX, BitReader, BitWriter
+from .codec import HEADING_COUNTS, SAMPLE_FIELDS, BitReader, BitWriter
 from .errors import BatchOverflowError, DialectDecodeError, DialectRangeError
+from .wrap import UINT32_RANGE, serial_delta
 
 TELEMETRY_DATA_BYTES = 248
 RICE_LIMIT = 24
@@ -292,7 +293,7 @@ def pack(status: Status, times_ms: Sequence[int], counts: Sequence[Sequence[int]
         dts: list[int] = []
         cols: list[list[int]] = [[] for _ in SAMPLE_FIELDS]
         for k in range(1, n):
-            dt = times_ms[k] - times_ms[k - 1]
+            dt = serial_delta(times_ms[k], times_ms[k - 1], UINT32_RANGE)  # over the wrap: a step on
             if dt < 0:
                 raise DialectRangeError(f"samples[{k}].time_boot_ms", times_ms[k],
                                         f">= {times_ms[k - 1]} (the sample before it)")
@@ -382,9 +383,9 @@ def unpack(time0_ms: int, data: bytes, steps: Sequence[int]
         for j in range(n - 1):
             valid = valid0 if constant else r.get(8)
             dt = get_rice(r, DT_FIRST_K) if j == 0 else dt + _unzigzag(get_rice(r, ks[0]))
-            t += dt
-            if dt < 0 or t > UINT32_MAX:
-                raise DialectDecodeError(name, f"time step {dt} ms to {t} ms")
+            if dt < 0:
+                raise DialectDecodeError(name, f"time step {dt} ms after {t} ms")
+            t = (t + dt) % UINT32_RANGE  # time_boot_ms wraps after 49.7 days
             pred = predict(prev, dt, mults)
             for i in range(len(SAMPLE_FIELDS)):
                 if valid >> i & 1:

@@ -18,6 +18,8 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from dialect.wrap import UINT8_RANGE, serial_delta
+
 from .vessel_id import describe
 
 
@@ -145,8 +147,8 @@ class Registry:
             events.append(DuplicateSysid(vid, f"{describe(vid)}: one system id heard from {len(live)} addresses: "
                                                 f"{live}"))
         if rec.last_seq is not None:
-            gap = (seq - rec.last_seq) % 256
-            if gap == 0 or gap > 128:
+            gap = serial_delta(seq, rec.last_seq, UINT8_RANGE)  # 255 -> 0 is one step, no loss
+            if gap <= 0:
                 rec.seq_backwards += 1
                 rec._backwards_at.append(now_s)
                 recent = [t for t in rec._backwards_at if now_s - t <= self.duplicate_window_s]

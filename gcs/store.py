@@ -54,6 +54,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dialect.wrap import next_id
+
 from .errors import LinkPlanError, StoreError
 from .linkplan import ChannelPlan, plan_from_record, plan_record
 from .vessel_id import VesselIdError, check, check_network
@@ -571,7 +573,7 @@ class Store:
                 p = v.path
                 if p is None:
                     continue
-                mark = max(mark, p.path_id % MAX_PATH_ID + 1)
+                mark = max(mark, next_id(p.path_id))
                 key = (p.path_id, len(p.points))
                 if self._saved_path.get(v.vid) == key:  # a path id names its points: only progress moved
                     db.execute("INSERT OR REPLACE INTO progress(sysid, path_id, held_first, held_end, current_index) "

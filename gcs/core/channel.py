@@ -27,6 +27,7 @@ from typing import TypeVar
 import numpy as np
 
 from dialect.stream import Encoder
+from dialect.wrap import next_id
 
 from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import VesselRecord
@@ -108,7 +109,7 @@ class Channel:
     def next_plan_id(self, key: tuple) -> int:
         """A plan is being made for traffic ``key``: its id."""
         self.plan_key = key
-        self.plan_id = self.plan_id % 65535 + 1
+        self.plan_id = next_id(self.plan_id)
         return self.plan_id
 
     def release(self, gone: Sequence[int], planned: Sequence[int], now_s: float) -> None:

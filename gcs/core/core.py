@@ -28,9 +28,10 @@ keeping the tables of vessels and channels those parts share; the channel plans 
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from dialect._generated import oceano as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
+from dialect.wrap import next_id, unwrap_boot_ms
 from planner import VehicleLimits, load_mission
 from planner.errors import FileRefusedError, PlannerError
 from planner.files import TRUSTED, FileAccess
@@ -231,13 +233,17 @@ class GcsCore(Replanning):
             v.system_status = heartbeat.get("system_status", v.system_status)
             v.mav_type = heartbeat.get("mav_type", v.mav_type)
         if samples:
-            first = min(s.time_boot_ms for s in samples)
-            if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
-                self.fusion.reset(vid)
-                actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", vid))
-            v.last_boot_ms = max(s.time_boot_ms for s in samples)
-            self._pending.setdefault(vid, []).extend(samples)
+            self._pending.setdefault(vid, []).extend(self._boot_clock(v, samples, actions))
         return actions + self._due_replans()  # stock vessels come one at a time: plan now
+
+    def _boot_clock(self, v: Vessel, samples: Sequence[dm.VesselSample], actions: list) -> list[dm.VesselSample]:
+        """``samples`` on ``v``'s boot clock unwrapped past 2**32 ms (:func:`dialect.wrap.unwrap_boot_ms`):
+        over the wrap (49.7 days) the estimate goes on; a clock that went back (a reboot) restarts it."""
+        times, v.last_boot_ms, rebooted = unwrap_boot_ms([s.time_boot_ms for s in samples], v.last_boot_ms)
+        if rebooted:
+            self.fusion.reset(v.vid)
+            actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", v.vid))
+        return [s if s.time_boot_ms == t else dataclasses.replace(s, time_boot_ms=t) for s, t in zip(samples, times)]
 
     def _admit(self, link: str, f: Frame) -> int | None:
         """The vessel id of a verified frame, or None (counted) when it may not join the fleet.
@@ -299,11 +305,7 @@ class GcsCore(Replanning):
                 else:
                     value = dm.from_mavlink(msg)
                 samples = value.samples if isinstance(value, (dm.SampleBatch, dm.Telemetry)) else (value,)
-                first = samples[0].time_boot_ms
-                if v.last_boot_ms >= 0 and first + 10_000 < v.last_boot_ms:
-                    self.fusion.reset(vid)  # the vessel rebooted: its clock started again
-                    actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", vid))
-                v.last_boot_ms = samples[-1].time_boot_ms
+                samples = self._boot_clock(v, samples, actions)
                 pending.setdefault(vid, []).extend(samples)
                 if v.ages is None:
                     v.ages = downlink.SampleAges()
@@ -554,9 +556,9 @@ class GcsCore(Replanning):
     def _new_path_id(self, v: Vessel) -> int:
         """A path id this vessel has never held: the fleet's counter, past the vessel's own."""
         pid = max(self._next_path_id, v.next_path_id)
-        if pid > 65535:
-            pid = 1
-        self._next_path_id = v.next_path_id = pid % 65535 + 1
+        if next_id(pid) == v.next_path_id:  # over the wrap: 65535 is the id it holds, 1 comes after it
+            pid = v.next_path_id
+        self._next_path_id = v.next_path_id = next_id(pid)
         return pid
 
     def path_id_floor(self, floor: int) -> None:

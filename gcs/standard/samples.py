@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from dialect.angles import wrap_angle
 from dialect.messages import Valid, VesselSample
+from dialect.wrap import UINT32_RANGE, serial_delta
 from planner import GeoOrigin, to_local
 
 G = 9.80665
@@ -61,7 +62,7 @@ class SampleBuilder:
         return None
 
     def _fresh(self, s: _Stamped | None, t_ms: int) -> bool:
-        return s is not None and abs(s.t_ms - t_ms) <= self.fresh_ms
+        return s is not None and abs(serial_delta(s.t_ms, t_ms, UINT32_RANGE)) <= self.fresh_ms  # over the wrap too
 
     def _sample(self, f: dict) -> VesselSample:
         t_ms = int(f["time_boot_ms"])

@@ -24,6 +24,7 @@ from dialect import telemetry_codec as tc
 from dialect.messages import Origin, PathAck, Result, Telemetry as TelemetryFrame, VesselSample, WINDOW_LAST, split_batches
 from dialect.modes import RoverMode
 from dialect.stream import Frame
+from dialect.wrap import UINT32_RANGE
 from simulator.sensors import SensorReading
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.missions import mission_current_message
@@ -134,9 +135,14 @@ class Telemetry:
         self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
         self._next_due: dict[object, float] = {}
         self._last_progress_cycle: float | None = None
+        #: ``time_boot_ms`` at ``boot_s`` (ms): an autopilot that had run this long before the simulation
+        #: began (2**32 - 10_000: 10 s before its clock wraps, 49.7 days after it booted).
+        self.clock_at_boot_ms = 0
 
     def time_boot_ms(self, t_s: float) -> int:
-        return max(0, int(round((t_s - self.boot_s) * 1000.0)))
+        """``time_boot_ms`` at ``t_s`` as the wire carries it: uint32 ms, wrapping after 49.7 days."""
+        ms = self.clock_at_boot_ms + max(0, int(round((t_s - self.boot_s) * 1000.0)))
+        return ms % UINT32_RANGE
 
     # -- the oceano downlink -----------------------------------------------------------------
     def sample(self, reading: SensorReading) -> None:
