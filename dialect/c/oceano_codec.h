@@ -86,7 +86,7 @@ static inline int oceano_pack_state(const double values[OCEANO_NUM_FIELDS], uint
 #define OCEANO_TELEMETRY_BYTES 248
 #define OCEANO_MAX_SAMPLES 255
 #define OCEANO_ERR_OVERFLOW (-2)  /* the samples do not fit one frame */
-#define OCEANO_ERR_TIME (-3)      /* time goes backwards or a status field is out of range */
+#define OCEANO_ERR_TIME (-3)      /* time goes back (serially) or a status field is out of range */
 #define OCEANO_RICE_LIMIT 24
 #define OCEANO_RICE_ESCAPE_BITS 34
 
@@ -229,8 +229,10 @@ static inline int oceano_pack_telemetry(const oceano_status_t *st, unsigned n, c
         for (int i = 0; i < OCEANO_NUM_FIELDS; i++) prev[i] = counts[0][i];
         for (int i = 0; i <= OCEANO_NUM_FIELDS; i++) ncol[i] = 0;
         for (unsigned k = 1; k < n; k++) {
-            if (times_ms[k] < times_ms[k - 1]) return OCEANO_ERR_TIME;
-            int64_t dt = (int64_t)times_ms[k] - times_ms[k - 1];
+            /* time_boot_ms wraps after 49.7 days: a step is modulo 2^32, back if over half of it */
+            uint32_t step = times_ms[k] - times_ms[k - 1];
+            if (step >= 0x80000000u) return OCEANO_ERR_TIME;
+            int64_t dt = (int64_t)step;
             if (k > 1) cols[0][ncol[0]++] = oceano_zigzag(dt - dt_before);
             dt_before = dt;
             if (valids[k] != valids[0]) constant = 0;

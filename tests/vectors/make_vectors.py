@@ -9,6 +9,7 @@ bytes and that a C program built on the mavgen C headers packs them too.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -57,8 +58,11 @@ def telemetry_cases():
     glitch = [VesselSample(10 + 2000 * k * k, -500.0 * k, 300.0, -20.0 + 8 * k, 5.0, -20.0 + 10 * k, -3.1 + 1.5 * k,
                            3.0 * (-1) ** k, 4.0 * (-1) ** k, Valid.ALL) for k in range(4)]
     yield "telemetry_glitch", Telemetry(tuple(glitch), tc.Status(10, True, True, (1, 0, 0, False)), STEPS, True)
-    yield "telemetry_extreme", Telemetry((SAMPLES[3], SAMPLES[2]),
-                                         tc.Status(31, True, True, None), STEPS, False)
+    # The longest step a frame can take (2^31 - 1 ms: longer reads as back, time_boot_ms wrapping)
+    longest = dataclasses.replace(SAMPLES[2], time_boot_ms=SAMPLES[3].time_boot_ms + 2 ** 31 - 1)
+    yield "telemetry_extreme", Telemetry((SAMPLES[3], longest), tc.Status(31, True, True, None), STEPS, False)
+    # Over the wrap: 2^32 - 1 ms, then 77 ms (a boat up 49.7 days)
+    yield "telemetry_wrap", Telemetry((SAMPLES[2], SAMPLES[3]), tc.Status(31, True, True, None), STEPS, False)
 
 
 def messages():
