@@ -112,7 +112,7 @@ def test_a_sitl_boat_up_49_7_days_streams_across_the_wrap_into_one_estimate() ->
     h.run(25.0)
     t = np.array([p["t_s"] for p in h.stats.published])
     assert not [n for n in notices if "clock went back" in n.text]
-    assert core.fusion.restarts == 0 and core.fusion.gate_restarts == 0
+    assert core.fusion.restarts == 0 and core.fusion.gate_restarts == 0 and core.fusion.samples_late == 0
     assert t.min() < (UINT32_RANGE - 5_000) * 1e-3 and t.max() > (UINT32_RANGE + 5_000) * 1e-3  # both sides
     assert np.all(np.diff(t) > 0) and np.diff(t).max() < 2.0  # one clock, no step back, no gap
     assert core.vessels[1].last_boot_ms > UINT32_RANGE
