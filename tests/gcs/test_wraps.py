@@ -4,8 +4,9 @@ A boat's ``time_boot_ms`` (uint32 ms) wraps 49.7 days after it booted: the GCS r
 as "clock went back: estimate restarted". Now the sample on each side of the wrap is fused into one
 estimate, 1 ms apart; a real reboot still restarts it. Also at their edges: the MAVLink sequence
 number (255 -> 0 loses nothing), the stock boats' ATTITUDE matched to GLOBAL_POSITION_INT over the
-wrap, and path ids (a vessel that holds path 65535 is next given 1, not 65535 again). Last, a SITL
-boat booted 49.7 days minus 10 s ago streams across the wrap on the simulated clock.
+wrap, and path ids (a vessel that holds path 65535 is next given 1, not 65535 again; 1 after 65535
+is a new path to the boat and to the GCS's uplink). Last, a SITL boat booted 49.7 days minus 10 s
+ago streams across the wrap on the simulated clock.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ from gcs.core import CoreConfig, GcsCore, Notice, Publish
 from gcs.registry import Registry
 from gcs.sitl.harness import Harness
 from gcs.standard.samples import SampleBuilder
+from gcs.uplink import PathUplink
 from planner import GeoOrigin
 from simulator.fleet import SimFleet
+from simulator.guidance import PathFollower
 from simulator.radio import RadioChannel, RadioParams
 
 TOP = UINT32_RANGE - 1  # the last millisecond before the boot clock wraps
@@ -100,6 +103,20 @@ def test_a_vessel_holding_path_65535_is_next_given_path_1_not_65535_again() -> N
     first = next(a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path")
     second = next(a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path")
     assert (first["path_id"], second["path_id"]) == (1, 2)
+
+
+def test_after_path_65535_path_1_is_a_new_path_at_both_ends_and_65535_is_stale() -> None:
+    # The boat: holding path 65535 at its 30th sub-waypoint, a window of path 1 starts over.
+    follower = PathFollower()
+    xs = np.arange(40.0)
+    follower.load_window(65535, 30, xs, np.zeros(40), 1.0)
+    assert follower.load_window(1, 0, xs[:10], np.ones(10), 1.0).first_index == 0 and follower.path_id == 1
+    # The GCS: the uplink of path 1 takes no part of a late ack of path 65535 for its own.
+    up = PathUplink(3, 1, np.column_stack((xs, np.ones(40), np.ones(40))))
+    up.on_ack(dm.PathAck(65535, 30, 40, 35), 1.0)
+    assert (up.held_end, up.current_index) == (0, 0)
+    up.on_ack(dm.PathAck(1, 0, 10, 2), 1.1)
+    assert (up.held_end, up.current_index) == (10, 2)
 
 
 def test_a_sitl_boat_up_49_7_days_streams_across_the_wrap_into_one_estimate() -> None:
