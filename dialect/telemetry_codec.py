@@ -383,7 +383,7 @@ def unpack(time0_ms: int, data: bytes, steps: Sequence[int]
         for j in range(n - 1):
             valid = valid0 if constant else r.get(8)
             dt = get_rice(r, DT_FIRST_K) if j == 0 else dt + _unzigzag(get_rice(r, ks[0]))
-            if dt < 0:
+            if not 0 <= dt < UINT32_RANGE // 2:  # as the packer allows: a longer step reads as back
                 raise DialectDecodeError(name, f"time step {dt} ms after {t} ms")
             t = (t + dt) % UINT32_RANGE  # time_boot_ms wraps after 49.7 days
             pred = predict(prev, dt, mults)

@@ -14,7 +14,7 @@ import pytest
 
 from dialect.budget import realistic_samples
 from dialect import telemetry_codec as tc
-from dialect.errors import DialectRangeError
+from dialect.errors import DialectDecodeError, DialectRangeError
 from dialect.messages import SampleBatch, Telemetry, from_mavlink
 from dialect.stream import Encoder, Frame, FrameParser
 from dialect.wrap import BOOT_WRAP_WINDOW_MS, UINT8_RANGE, UINT32_RANGE, next_id, serial_delta, unwrap_boot_ms
@@ -91,3 +91,14 @@ def test_a_batch_whose_clock_goes_back_is_still_refused() -> None:
     back = (samples[0], samples[1], dataclasses.replace(samples[2], time_boot_ms=samples[1].time_boot_ms - 1))
     with pytest.raises(DialectRangeError, match="time_boot_ms"):
         SampleBatch(back).to_mavlink()
+
+
+def test_a_telemetry_frame_stepping_half_the_clock_or_more_is_refused(monkeypatch) -> None:
+    # A packer that does not step modulo 2**32 (main's did not) makes a step of 2**31 ms: that reads as back.
+    steps = tc.steps_for_sigma((0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005))
+    samples = realistic_samples(2)
+    far = (samples[0], dataclasses.replace(samples[1], time_boot_ms=samples[0].time_boot_ms + 2 ** 31))
+    monkeypatch.setattr(tc, "serial_delta", lambda new, old, _modulus: new - old)
+    msg = _frame(Telemetry(far, steps=steps, coarse=True).to_mavlink()).message
+    with pytest.raises(DialectDecodeError, match="time step 2147483648 ms"):
+        Telemetry.from_mavlink(msg, steps)

@@ -20,6 +20,7 @@ from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from dialect.wrap import UINT32_RANGE
 from gcs.core import CoreConfig, GcsCore, Notice, Publish
+from gcs.core.channel import Channel
 from gcs.registry import Registry
 from gcs.sitl.harness import Harness
 from gcs.standard.samples import SampleBuilder
@@ -103,6 +104,12 @@ def test_a_vessel_holding_path_65535_is_next_given_path_1_not_65535_again() -> N
     first = next(a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path")
     second = next(a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path")
     assert (first["path_id"], second["path_id"]) == (1, 2)
+
+
+def test_the_link_plan_after_65535_is_plan_1() -> None:
+    ch = Channel(0, Encoder(255, 190))
+    ch.plan_id = 65534
+    assert [ch.next_plan_id(("a",)), ch.next_plan_id(("b",)), ch.next_plan_id(("c",))] == [65535, 1, 2]
 
 
 def test_after_path_65535_path_1_is_a_new_path_at_both_ends_and_65535_is_stale() -> None:
