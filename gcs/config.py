@@ -4,6 +4,10 @@ Example ``gcs.toml``::
 
     fleet = "limfjord"
     tlog = "gcs.tlog"                      # every received frame, before processing
+    # [tlog]                               # or as a table, rotated (README: "Disk."):
+    # path = "gcs.tlog"                    # files gcs-<UTC start>.tlog beside gcs.tlog.index
+    # rotate_mb = 100                      # a new file before one passes 100 MB
+    # rotate_s = 3600                      # and an hour after a file's start (0: no limit)
     state_db = "gcs.db"                    # missions and uplink progress survive a restart
     signing_key = "fleet.key"              # oceano keys create: every uplink frame is signed,
                                            # and telemetry must be signed (see [admission])
@@ -221,6 +225,19 @@ class MavlinkOutConfig(_Table):
     read_only_unsigned: bool = False
 
 
+class TlogConfig(_Table):
+    """The tlog as a table (``[tlog]``): its path and its rotation (:class:`gcs.tlog.TlogWriter`).
+    With rotation ``path`` is the base name: files ``<stem>-<UTC start>.tlog`` and ``<path>.index``."""
+
+    path: str
+    rotate_mb: Annotated[float, Meta(ge=0, le=1 << 20)] = 0.0  # megabytes (10^6 bytes) a file; 0: no limit
+    rotate_s: Annotated[float, Meta(ge=0)] = 0.0  # seconds of records a file; 0: no limit
+
+    @property
+    def rotate_bytes(self) -> int:
+        return int(self.rotate_mb * 1e6)
+
+
 class RadioConfig(_Table):
     """The channel: 8N1 baud, telemetry rate and time-division cycle, the GCS's share (s, Hz)."""
 
@@ -297,7 +314,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     zenoh: ZenohConfig = ZenohConfig()
     #: The vehicle proxy's endpoints: a URL, one table, or several (``[[mavlink_out]]``, e.g. one per network).
     mavlink_out: str | MavlinkOutConfig | tuple[MavlinkOutConfig, ...] | None = None
-    tlog: str | None = None
+    tlog: str | TlogConfig | None = None  # a path, or a table with rotation
     states_out: str | None = None  # JSON lines of every published state (for replay checks)
     state_db: str | None = None  # SQLite file of what must survive a restart (gcs.store)
     #: With a state DB: start with an empty one when the file is empty or not ours (the old file
@@ -328,6 +345,11 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
         if isinstance(out, str):
             return (MavlinkOutConfig(out),)
         return (out,) if isinstance(out, MavlinkOutConfig) else tuple(out)
+
+    @property
+    def tlog_config(self) -> TlogConfig | None:
+        """The tlog as a table (a bare path: no rotation), or None."""
+        return TlogConfig(path=self.tlog) if isinstance(self.tlog, str) else self.tlog
 
     @property
     def mavlink_out_url(self) -> str | None:
@@ -460,8 +482,10 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
     changes: dict[str, Any] = {"source": w}
     if any(o.signing_key for o in outs):  # the operators' key files, resolved
         changes["mavlink_out"] = outs[0] if isinstance(cfg.mavlink_out, MavlinkOutConfig) else tuple(outs)
+    if isinstance(cfg.tlog, TlogConfig):
+        changes["tlog"] = replace(cfg.tlog, path=str(_resolve(base, cfg.tlog.path)))
     for name in ("tlog", "states_out", "state_db"):
-        if getattr(cfg, name) is not None:
+        if isinstance(getattr(cfg, name), str):
             changes[name] = str(_resolve(base, getattr(cfg, name)))
     for name, kind in (("signing_key", "file"), ("geofence", "file"), ("signing_key_dir", "directory")):
         value = getattr(cfg, name)
@@ -528,5 +552,5 @@ def _resolve(base: Path | None, value: str) -> Path:
 __all__ = ["AdmissionConfig", "CommandLimits", "ConfigError", "GcsConfig", "LinkConfig", "MavlinkOutConfig",
            "MissionConfig", "OriginConfig", "PathsConfig", "PlannerConfig", "RadioConfig", "RegistryConfig",
            "SurveyConfig",
-           "ZenohConfig",
+           "TlogConfig", "ZenohConfig",
            "config_from_dict", "load_config", "replace"]

@@ -2,7 +2,8 @@
 
 The live GCS writes every datagram to its tlog before processing it; feeding the records to a
 fresh :class:`~gcs.core.GcsCore` in file order reproduces every fused state it published. The
-frames the GCS itself sent (system id 255; the tlog holds both directions) are skipped.
+frames the GCS itself sent (system id 255; the tlog holds both directions) are skipped. A rotated
+log (its index, base name or folder; :func:`gcs.tlog.tlog_files`) is read file after file, as one.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dialect.messages import GCS_SYSTEM_ID
 from dialect.stream import MAGIC_V2
 
 from .core import CoreConfig, GcsCore, Publish
-from .tlog import read_tlog
+from .tlog import read_tlogs
 
 
 def _source_system(frame: bytes) -> int:
@@ -23,10 +24,10 @@ def _source_system(frame: bytes) -> int:
 
 
 def replay_states(path: str | Path, config: CoreConfig = CoreConfig()) -> Iterator[dict]:
-    """Yield the state payloads the fusion produces from a tlog, in order."""
+    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in order."""
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
-    for t_s, frame in read_tlog(path):
+    for t_s, frame in read_tlogs(path):
         if _source_system(frame) == GCS_SYSTEM_ID:
             continue  # what the GCS sent (the tlog holds both directions): not input to replay
         for action in core.receive("replay", "tlog", frame, t_s):

@@ -38,6 +38,12 @@ Each network's link plan and what each of its boats acknowledged (table ``channe
 record per network, :class:`ChannelRecord`) let a restarted GCS run the plan its boats still keep
 to (:mod:`gcs.core.durability`); its rows are checked like the others (a plan whose slots do not fit
 its cycle, an id out of range, is an error naming the row).
+
+The disk it takes is bounded: a vessel's rows are replaced, not appended (one path and one
+progress row per vessel), a vessel silent for ``[admission] retention_s`` is deleted
+(:meth:`Store.delete`), and the WAL is checkpointed with ``TRUNCATE`` whenever a write leaves it
+past ``wal_max_bytes`` (1 MiB), so it stays near that size plus one transaction instead of
+SQLite's own 1000 pages (4 MiB) plus ``journal_size_limit``.
 """
 
 from __future__ import annotations
@@ -65,6 +71,7 @@ log = logging.getLogger("oceano.gcs.store")
 APPLICATION_ID = 0x4F43_4E4F  # "OCNO" in the SQLite header: this file is an Oceano GCS state DB
 SCHEMA_VERSION = 2  # 1: vessel and path tables only (no header); 2: + meta, application_id
 MAX_PATH_ID = 65535  # the wire's uint16, 0 excluded
+WAL_MAX_BYTES = 1 << 20  # checkpoint (TRUNCATE) once the WAL is past this after a write
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _TABLES_1 = {"vessel": ("sysid", "kind", "next_path_id", "estimate"),
              "path": ("sysid", "path_id", "points", "held_first", "held_end", "current_index", "payload")}
@@ -253,12 +260,18 @@ class Store:
         file is moved aside), instead of raising :class:`StoreError`.
     wall : callable
         Unix seconds: names a file set aside, seeds the path id mark after lost state.
+    wal_max_bytes : int
+        Checkpoint the WAL into the file (and truncate it) once a write leaves it past this.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, fresh: bool = False,
-                 wall: Callable[[], float] = time.time) -> None:
+                 wall: Callable[[], float] = time.time, wal_max_bytes: int = WAL_MAX_BYTES) -> None:
         self.path = Path(path)
         self._wall = wall
+        self.wal_max_bytes = wal_max_bytes
+        self.checkpoints = 0  # WAL checkpoints run (TRUNCATE)
+        self.checkpoint_errors = 0
+        self.wal_bytes_max = 0  # the largest WAL seen after a write (bytes)
         self.set_aside: Path | None = None  # where an unusable file was moved (fresh=True)
         self.writes = 0  # transactions
         self.path_writes = 0  # path rows written whole (points, payload)
@@ -485,6 +498,7 @@ class Store:
             self._rollback()
             raise self._save_failed(exc) from exc
         self.writes += 1
+        self._checkpoint_if_due()
 
     def save_surveys(self, docs: dict[str, dict]) -> None:
         """Write these survey records in one transaction; a record that would not load is not
@@ -511,6 +525,7 @@ class Store:
             self._rollback()
             raise self._save_failed(exc) from exc
         self.writes += 1
+        self._checkpoint_if_due()
 
     def next_path_id_floor(self) -> int:
         """A path id no boat the store has known may still hold as its next: at least every
@@ -525,7 +540,9 @@ class Store:
         return {"path": str(self.path), "writes": self.writes, "path_writes": self.path_writes,
                 "progress_writes": self.progress_writes, "rejected": self.rejected,
                 "save_errors": self.save_errors, "last_error": self.last_error,
-                "set_aside": str(self.set_aside) if self.set_aside else None, "path_id_floor": self._mark}
+                "set_aside": str(self.set_aside) if self.set_aside else None, "path_id_floor": self._mark,
+                "checkpoints": self.checkpoints, "checkpoint_errors": self.checkpoint_errors,
+                "wal_bytes_max": self.wal_bytes_max}
 
     # ------------------------------------------------------------------ writing
     def _valid(self, v: VesselRecord) -> bool:
@@ -595,6 +612,7 @@ class Store:
         self._saved_path.update(wrote)
         self._mark = mark
         self.writes += 1
+        self._checkpoint_if_due()
         self.path_writes += whole
         self.progress_writes += progress
 
@@ -616,7 +634,30 @@ class Store:
         for v in vids:
             self._saved_path.pop(v, None)
         self.writes += 1
+        self._checkpoint_if_due()
         return n
+
+    def _checkpoint_if_due(self) -> None:
+        """Fold the WAL into the file and truncate it once it is past ``wal_max_bytes``."""
+        try:
+            size = os.stat(f"{self.path}-wal").st_size
+        except OSError:
+            return  # no WAL (yet): nothing to fold
+        self.wal_bytes_max = max(self.wal_bytes_max, size)
+        if size <= self.wal_max_bytes or self._db is None:
+            return
+        try:
+            busy = self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]
+        except sqlite3.Error as exc:  # the writes are safe in the WAL; the next write tries again
+            busy, reason = 1, str(exc)
+        else:
+            reason = "busy"
+        if busy:
+            self.checkpoint_errors += 1
+            if self.checkpoint_errors == 1:
+                log.warning("state DB %s: WAL checkpoint failed (%s); retried after each write", self.path, reason)
+        else:
+            self.checkpoints += 1
 
     def _connection(self) -> sqlite3.Connection:
         if self._db is None:

@@ -86,7 +86,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def build_config(args: argparse.Namespace):
     from pathlib import Path
 
-    from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, load_config, replace
+    from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, TlogConfig, load_config, replace
     from gcs.vessel_id import VesselIdError
     from gcs.vessel_id import check as check_vessel
     from planner.mission import BUNDLED_MISSIONS
@@ -169,9 +169,11 @@ def build_config(args: argparse.Namespace):
         cfg = replace(cfg, geofence=args.geofence)
     if args.fresh_state:
         cfg = replace(cfg, fresh_state=True)
-    for name in ("mavlink_out", "tlog", "states_out", "state_db"):
+    for name in ("mavlink_out", "states_out", "state_db"):
         if getattr(args, name):
             cfg = replace(cfg, **{name: getattr(args, name)})
+    if args.tlog:  # the path from the flag, the rotation of the file's [tlog]
+        cfg = replace(cfg, tlog=replace(cfg.tlog, path=args.tlog) if isinstance(cfg.tlog, TlogConfig) else args.tlog)
     if args.mavlink_out_key:
         if not Path(args.mavlink_out_key).is_file():
             raise ConfigError(f"--mavlink-out-key {args.mavlink_out_key}: no such file")

@@ -1,0 +1,138 @@
+"""A tlog rotated by size or by time: named files, an index, and one log read across them."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from dialect import messages as dm
+from dialect.budget import realistic_samples
+from dialect.stream import Encoder
+from gcs.config import ConfigError, TlogConfig, config_from_dict
+from gcs.tlog import TlogError, TlogWriter, index_path, read_tlog, read_tlogs, tlog_files
+
+T0 = 1_800_000_000.0  # 2027-01-15T08:00:00Z
+NAME = re.compile(r"^run-\d{8}T\d{6}Z(-\d+)?\.tlog$")
+
+
+def _frames(n: int) -> list[bytes]:
+    enc = Encoder(3, 1)
+    samples = realistic_samples(n)
+    return [enc.encode(dm.SampleBatch((s,))) for s in samples]
+
+
+def _index(base: Path) -> list[dict]:
+    return [json.loads(line) for line in index_path(base).read_text().splitlines()]
+
+
+def test_rotation_by_size_makes_named_files_each_under_the_limit_and_an_index(tmp_path: Path) -> None:
+    base, frames = tmp_path / "run.tlog", _frames(40)
+    limit = 4 * (8 + len(frames[0]))  # four records a file
+    with TlogWriter(base, rotate_bytes=limit, wall=lambda: T0) as w:
+        for k, f in enumerate(frames):
+            assert w.write(T0 + 0.1 * k, f)
+    assert not base.exists()  # the base name is the index's, not a file's
+    files = tlog_files(base)
+    assert len(files) == 10 == w.files and all(NAME.match(f.name) for f in files)
+    assert all(f.stat().st_size <= limit for f in files)
+    assert files[0].name == "run-20270115T080000Z.tlog"
+    entries = _index(base)
+    closed = [e for e in entries if e["closed"]]
+    assert [e["file"] for e in closed] == [f.name for f in files]
+    assert [e["frames"] for e in closed] == [4] * 10 and sum(e["bytes"] for e in closed) == w.bytes
+    assert closed[1]["first_s"] == pytest.approx(T0 + 0.4) and closed[1]["last_s"] == pytest.approx(T0 + 0.7)
+    # The same records in the same order, from the index, the base name or the folder.
+    for given in (base, index_path(base), tmp_path):
+        assert [f for _, f in read_tlogs(given, strict=True)] == frames
+
+
+def test_rotation_by_time_names_each_file_by_its_first_record(tmp_path: Path) -> None:
+    base, frames = tmp_path / "run.tlog", _frames(25)
+    with TlogWriter(base, rotate_s=10.0, wall=lambda: T0) as w:
+        for k, f in enumerate(frames):
+            w.write(T0 + k, f)  # one record a second
+    names = [f.name for f in tlog_files(base)]
+    assert names == ["run-20270115T080000Z.tlog", "run-20270115T080010Z.tlog", "run-20270115T080020Z.tlog"]
+    assert [len(list(read_tlog(tmp_path / n))) for n in names] == [10, 10, 5]
+    assert [t for t, _ in read_tlogs(base)] == [T0 + k for k in range(25)]
+
+
+def test_a_restart_in_the_same_second_takes_the_next_name_and_keeps_the_order(tmp_path: Path) -> None:
+    base, frames = tmp_path / "run.tlog", _frames(6)
+    for run in range(3):  # three runs started within one second of each other
+        with TlogWriter(base, rotate_s=3600, wall=lambda: T0) as w:
+            for f in frames[2 * run: 2 * run + 2]:
+                w.write(T0 + run, f)
+    assert [f.name for f in tlog_files(base)] == ["run-20270115T080000Z.tlog", "run-20270115T080000Z-1.tlog",
+                                                  "run-20270115T080000Z-2.tlog"]
+    assert [f for _, f in read_tlogs(base)] == frames
+    index_path(base).unlink()  # without the index: by name, ordered by the first record's time
+    assert [f for _, f in read_tlogs(base)] == frames
+
+
+def test_a_run_killed_mid_record_is_read_up_to_it_and_the_next_file_follows(tmp_path: Path) -> None:
+    base, frames = tmp_path / "run.tlog", _frames(6)
+    w = TlogWriter(base, rotate_s=3600, wall=lambda: T0)
+    for f in frames[:3]:
+        w.write(T0, f)
+    with open(w.path, "ab") as torn:  # killed mid-write: a stamp and half a frame, no index close line
+        torn.write(b"\x00" * 8 + frames[3][:5])
+    w._close_fd()  # as a killed process: the descriptor goes, no close line is written
+    with TlogWriter(base, rotate_s=3600, wall=lambda: T0 + 1) as restarted:
+        for f in frames[4:]:
+            restarted.write(T0 + 1, f)
+    assert [f for _, f in read_tlogs(base)] == frames[:3] + frames[4:]
+    with pytest.raises(TlogError, match="cut short"):
+        list(read_tlogs(base, strict=True))
+
+
+def test_without_rotation_the_path_is_the_one_file_and_there_is_no_index(tmp_path: Path) -> None:
+    base, frames = tmp_path / "run.tlog", _frames(5)
+    with TlogWriter(base) as w:
+        for f in frames:
+            w.write(T0, f)
+    assert tlog_files(base) == [base] and not index_path(base).exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.tlog"]
+    assert "files" not in w.stats()
+
+
+def test_an_index_that_lists_a_missing_file_or_garbage_is_an_error_naming_it(tmp_path: Path) -> None:
+    base = tmp_path / "run.tlog"
+    with TlogWriter(base, rotate_bytes=100, wall=lambda: T0) as w:
+        for f in _frames(4):
+            w.write(T0, f)
+    first = tlog_files(base)[0]
+    first.unlink()
+    with pytest.raises(TlogError, match=f"lists {first.name}, which is missing"):
+        tlog_files(base)
+    assert len(tlog_files(tmp_path)) == w.files - 1  # the folder: the files that are left
+    index_path(base).write_text('{"file": "../../etc/passwd"}\n')
+    with pytest.raises(TlogError, match="line 1: not an index entry"):
+        tlog_files(base)
+    with pytest.raises(TlogError, match="no such tlog"):
+        tlog_files(tmp_path / "other.tlog")
+
+
+def test_tlog_table_in_the_config_and_the_flag_keeps_its_rotation(tmp_path: Path) -> None:
+    cfg = config_from_dict({"tlog": {"path": "logs/run.tlog", "rotate_mb": 50, "rotate_s": 3600}}, "t.toml",
+                           base=tmp_path)
+    assert cfg.tlog_config == TlogConfig(path=str(tmp_path / "logs/run.tlog"), rotate_mb=50, rotate_s=3600)
+    assert cfg.tlog_config.rotate_bytes == 50_000_000
+    assert config_from_dict({"tlog": "run.tlog"}).tlog_config == TlogConfig(path="run.tlog")
+    with pytest.raises(ConfigError, match="tlog.rotate_mb = -1"):
+        config_from_dict({"tlog": {"path": "run.tlog", "rotate_mb": -1}}, "t.toml")
+    with pytest.raises(ConfigError, match="unknown key 'rotate'"):
+        config_from_dict({"tlog": {"path": "run.tlog", "rotate": 1}}, "t.toml")
+    import argparse
+
+    from gcs.cli import gcs as gcs_cli
+
+    parser = argparse.ArgumentParser()
+    gcs_cli.add_arguments(parser)
+    toml = tmp_path / "gcs.toml"
+    toml.write_text('[tlog]\npath = "a.tlog"\nrotate_s = 60\n')
+    built = gcs_cli.build_config(parser.parse_args(["--config", str(toml), "--tlog", str(tmp_path / "b.tlog")]))
+    assert built.tlog_config == TlogConfig(path=str(tmp_path / "b.tlog"), rotate_s=60)
