@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from dialect import messages as dm
+from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.config import ConfigError, TlogConfig, config_from_dict
 from gcs.tlog import TlogError, TlogWriter, index_path, read_tlog, read_tlogs, tlog_files
+from tests.procs import REPO
 
 T0 = 1_800_000_000.0  # 2027-01-15T08:00:00Z
 NAME = re.compile(r"^run-\d{8}T\d{6}Z(-\d+)?\.tlog$")
@@ -136,3 +141,24 @@ def test_tlog_table_in_the_config_and_the_flag_keeps_its_rotation(tmp_path: Path
     toml.write_text('[tlog]\npath = "a.tlog"\nrotate_s = 60\n')
     built = gcs_cli.build_config(parser.parse_args(["--config", str(toml), "--tlog", str(tmp_path / "b.tlog")]))
     assert built.tlog_config == TlogConfig(path=str(tmp_path / "b.tlog"), rotate_s=60)
+
+
+def test_logdump_reads_a_rotated_log_across_its_files_in_order(tmp_path: Path) -> None:
+    base, frames = tmp_path / "run.tlog", _frames(9)
+    boat, gcs = Encoder(3, 1), Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID)
+    beat = gcs.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    with TlogWriter(base, rotate_bytes=3 * (8 + len(frames[0])), wall=lambda: T0) as w:
+        for k, f in enumerate(frames):
+            w.write(T0 + k, f)
+            if k % 4 == 3:  # what the GCS sent, in between
+                w.write_frames(T0 + k, beat)
+        w.write(T0 + 9, boat.encode(dm.SampleBatch(tuple(realistic_samples(5)))))
+    assert w.files >= 4
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, "-m", "gcs.cli", "logdump", str(index_path(base))], cwd=REPO,
+                         capture_output=True, text=True, timeout=120, env=env)
+    assert out.returncode == 0, out.stderr
+    types = [line.split()[2] for line in out.stdout.splitlines()]
+    assert types == ["OCEANO_SAMPLE_BATCH"] * 4 + ["HEARTBEAT"] + ["OCEANO_SAMPLE_BATCH"] * 4 + ["HEARTBEAT"] \
+        + ["OCEANO_SAMPLE_BATCH"] * 2
+    assert "count : 5" in out.stdout.splitlines()[-1]
