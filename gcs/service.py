@@ -35,6 +35,7 @@ from .files import OperatorFiles, allowed_folders
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .core.downlink import plan_summary
 from .linkplan import price_batches
+from .lograte import RateLimitedLog
 from .tlog import TlogWriter
 from .link.transports import Link, UdpLink, is_datagram, open_link
 from .vessel_id import split, vessel_id
@@ -124,7 +125,7 @@ class GcsService:
             self._store = Store(config.state_db, fresh=config.fresh_state)
         self._store_stats = self._store.stats if self._store is not None else None  # outlives close()
         self._store_retry_at = 0.0
-        self._store_logged: set[str] = set()
+        self._store_said = RateLimitedLog(log, clock=clock)  # a full disk: once a minute, with a count
         self._last_store = 0.0
         self._last_estimates = 0.0
         self._proxies: list = []  # the MAVLink vehicle proxy's endpoints (gcs.proxy.ProxyEndpoint)
@@ -598,10 +599,7 @@ class GcsService:
                 self.core.mark_dirty(dirty)
                 self.core.dirty_channels.update(c.network for c in channels)
                 self._store_retry_at = now_s + 1.0
-                kind = str(exc.__cause__ or exc)
-                if kind not in self._store_logged:
-                    self._store_logged.add(kind)
-                    log.error("%s; retrying every second", exc)
+                self._store_said.error(str(exc.__cause__ or exc), "%s; retrying every second", exc)
 
     def close(self) -> None:
         if self.mesh is not None:
