@@ -149,7 +149,7 @@ class TlogWriter:
             raise OSError(errno.EEXIST, f"a thousand files named {stem}* already")
         self.files += 1
         self._file_start_s = t_unix_s
-        self._file = {"file": self.path.name, "first_s": None, "last_s": None, "frames": 0, "bytes": 0}
+        self._file_frames, self._file_first_s, self._file_last_s = 0, None, None
         self._index(closed=False)
         self._file_open = True
 
@@ -160,7 +160,9 @@ class TlogWriter:
             self._index(closed=True)
 
     def _index(self, closed: bool) -> None:
-        line = json.dumps(self._file | {"closed": closed}, separators=(",", ":")) + "\n"
+        entry = {"file": self.path.name, "first_s": self._file_first_s, "last_s": self._file_last_s,
+                 "frames": self._file_frames, "bytes": self._size, "closed": closed}
+        line = json.dumps(entry, separators=(",", ":")) + "\n"
         try:  # one append of one line: a killed writer leaves whole lines (a torn last one is skipped)
             fd = os.open(index_path(self.base), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
             try:
@@ -174,7 +176,7 @@ class TlogWriter:
 
     def _rotate_before(self, t_unix_s: float, n: int) -> None:
         """Close the file and start the next if a record of ``n`` bytes at ``t_unix_s`` is past a limit."""
-        if not self._file["frames"]:
+        if not self._file_frames:
             return
         if not ((self.rotate_bytes and self._size + n > self.rotate_bytes)
                 or (self.rotate_s and t_unix_s - self._file_start_s >= self.rotate_s)):
@@ -232,9 +234,10 @@ class TlogWriter:
         self.records += 1
         self.bytes += len(record)
         if self.rotating:
-            f = self._file
-            f["first_s"] = t_unix_s if f["first_s"] is None else f["first_s"]
-            f["last_s"], f["frames"], f["bytes"] = t_unix_s, f["frames"] + 1, f["bytes"] + len(record)
+            if not self._file_frames:
+                self._file_first_s = t_unix_s
+            self._file_frames += 1
+            self._file_last_s = t_unix_s
         if self._dropped_in_outage:
             log.warning("tlog %s: writing again; %d frames were processed but not logged",
                         self.path, self._dropped_in_outage)
