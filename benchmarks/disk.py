@@ -87,7 +87,8 @@ def main() -> None:
     for name, rotate in (("rotated 1 MB", 1_000_000), ("one file", 0)):
         with tempfile.TemporaryDirectory() as d:
             tl[name] = r = _tlog_run(Path(d), args.records, rotate)
-        print(f"  {name:13s} {r['files']:4d} files  {r['bytes'] / 1e6:6.1f} MB  {r['per_record_s'] * 1e6:5.2f} µs a record")
+        print(f"  {name:13s} {r['files']:4d} files  {r['bytes'] / 1e6:6.1f} MB  "
+              f"{r['per_record_s'] * 1e6:5.2f} µs a record")
     print(f"  ratio rotated/one file, time a record: "
           f"{tl['rotated 1 MB']['per_record_s'] / tl['one file']['per_record_s']:.2f}")
 

@@ -116,7 +116,7 @@ class GcsService:
         # Opened before anything runs: a tlog or state DB that cannot be used is a GcsError now
         # (TlogOpenError, StoreError), not a surprise once boats are driven.
         tc = config.tlog_config
-        self._tlog = TlogWriter(tc.path, rotate_bytes=tc.rotate_bytes, rotate_s=tc.rotate_s) if tc else None
+        self._tlog = TlogWriter(tc.path, rotate_bytes=tc.rotate_bytes, rotate_s=tc.rotate_s, wall=wall) if tc else None
         self._states_out = open(config.states_out, "a", buffering=1) if config.states_out else None
         self._store = None
         if config.state_db:

@@ -79,4 +79,5 @@ def test_a_tlog_rotated_mid_run_replays_to_the_live_fused_states(tmp_path: Path,
     one = tmp_path / "single" / "one.tlog"
     one.parent.mkdir()
     one.write_bytes(b"".join(f.read_bytes() for f in files))
+    assert len(list(read_tlog(one, strict=True))) == sum(len(list(read_tlog(f, strict=True))) for f in files)
     assert [_key(p) for p in replay_states(one, cfg)] == [_key(p) for p in live]
