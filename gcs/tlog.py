@@ -51,6 +51,7 @@ _STAMP = struct.Struct(">Q")
 RETRY_FIRST_S = 1.0
 RETRY_MAX_S = 5.0
 INDEX_SUFFIX = ".index"
+READ_CHUNK = 1 << 20  # bytes read at once by read_tlog
 _STAMP_NAME = "%Y%m%dT%H%M%SZ"
 
 
@@ -325,26 +326,31 @@ def read_tlog(path: str | os.PathLike[str], *, strict: bool = False) -> Iterator
 
     A record cut short at the end of the file (a writer killed mid-write) ends the iteration, or
     raises :class:`TlogError` with ``strict``. A record that does not start with a MAVLink marker
-    raises :class:`TlogError` naming the offset.
+    raises :class:`TlogError` naming the offset. The file is read in chunks of ``READ_CHUNK``
+    bytes: a tlog of a long run costs a chunk of memory, not its size (and, unlike a mapping, a
+    file the writer truncates meanwhile cannot crash the reader).
     """
     p = Path(path)
-    data = p.read_bytes()
-    at = 0
-    while at < len(data):
-        if at + _STAMP.size >= len(data):
-            if strict:
-                raise TlogError(f"{p}: record at byte {at} is cut short")
-            return
-        (stamp,) = _STAMP.unpack_from(data, at)
-        n = _frame_length(data, at + _STAMP.size)
-        if n == -1:
-            raise TlogError(f"{p}: byte {at + _STAMP.size} is not a MAVLink start marker")
-        if n is None or at + _STAMP.size + n > len(data):
-            if strict:
-                raise TlogError(f"{p}: record at byte {at} is cut short")
-            return
-        yield stamp * 1e-6, data[at + _STAMP.size: at + _STAMP.size + n]
-        at += _STAMP.size + n
+    with open(p, "rb") as f:
+        buf, base = b"", 0  # base: the file offset of buf[0]
+        while True:
+            chunk = f.read(READ_CHUNK)
+            buf += chunk
+            at, end = 0, len(buf)
+            while at + _STAMP.size < end:
+                n = _frame_length(buf, at + _STAMP.size)
+                if n == -1:
+                    raise TlogError(f"{p}: byte {base + at + _STAMP.size} is not a MAVLink start marker")
+                if n is None or at + _STAMP.size + n > end:
+                    break  # the rest of this record is in the next chunk (or cut short)
+                (stamp,) = _STAMP.unpack_from(buf, at)
+                yield stamp * 1e-6, buf[at + _STAMP.size: at + _STAMP.size + n]
+                at += _STAMP.size + n
+            if not chunk:
+                if at < end and strict:
+                    raise TlogError(f"{p}: record at byte {base + at} is cut short")
+                return
+            buf, base = buf[at:], base + at
 
 
 # ---------------------------------------------------------------------- a log of several files

@@ -162,3 +162,19 @@ def test_logdump_reads_a_rotated_log_across_its_files_in_order(tmp_path: Path) -
     assert types == ["OCEANO_SAMPLE_BATCH"] * 4 + ["HEARTBEAT"] + ["OCEANO_SAMPLE_BATCH"] * 4 + ["HEARTBEAT"] \
         + ["OCEANO_SAMPLE_BATCH"] * 2
     assert "count : 5" in out.stdout.splitlines()[-1]
+
+
+@pytest.mark.parametrize("chunk", [7, 64, 1 << 20])
+def test_a_tlog_is_read_in_chunks_with_records_across_their_edges(tmp_path: Path, monkeypatch, chunk: int) -> None:
+    import gcs.tlog
+
+    path, frames = tmp_path / "t.tlog", _frames(30)
+    with TlogWriter(path) as w:
+        for k, f in enumerate(frames):
+            w.write(T0 + k, f)
+    with open(path, "ab") as torn:
+        torn.write(b"\x00" * 8 + frames[0][:3])
+    monkeypatch.setattr(gcs.tlog, "READ_CHUNK", chunk)
+    assert list(read_tlog(path)) == [(T0 + k, f) for k, f in enumerate(frames)]
+    with pytest.raises(TlogError, match=f"record at byte {w.bytes} is cut short"):
+        list(read_tlog(path, strict=True))
