@@ -201,10 +201,9 @@ class TlogWriter:
                 self._drop()
                 return False
             try:
-                if self.rotating:  # after an outage, a new file: the index stays true to each file
-                    self._finish_file()
+                if self.rotating and not self._file_open:  # the next file could not be made: now
                     self._start_file(t_unix_s)
-                else:
+                else:  # the same file again (a full disk retried for hours makes no files)
                     self._fd = self._open()
                 self.reopens += 1
             except OSError as exc:

@@ -178,3 +178,28 @@ def test_a_tlog_is_read_in_chunks_with_records_across_their_edges(tmp_path: Path
     assert list(read_tlog(path)) == [(T0 + k, f) for k, f in enumerate(frames)]
     with pytest.raises(TlogError, match=f"record at byte {w.bytes} is cut short"):
         list(read_tlog(path, strict=True))
+
+
+def test_a_rotated_tlog_on_a_full_disk_retries_into_the_same_file(tmp_path: Path, monkeypatch) -> None:
+    import errno
+    import os
+
+    clock, base, frames = [0.0], tmp_path / "run.tlog", _frames(40)
+    w = TlogWriter(base, rotate_bytes=10 * (8 + len(frames[0])), wall=lambda: T0, clock=lambda: clock[0])
+    real, full = os.write, {"on": False}
+
+    def write(fd: int, data: bytes) -> int:
+        if full["on"] and fd == w._fd:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd, data)
+
+    monkeypatch.setattr(os, "write", write)
+    for k, f in enumerate(frames):
+        full["on"] = 5 <= k < 30  # the disk is full for 25 frames, retried as the clock runs
+        clock[0] = float(k)
+        w.write(T0 + k, f)
+    w.close()
+    lost = w.frames_dropped  # the 25 of the outage and those of its last backoff (<= 5 s)
+    assert w.errors["ENOSPC"] >= 5 and 25 <= lost <= 30 and w.records == 40 - lost
+    assert w.files == 2  # the outage made no files: its retries went to the same one
+    assert [f for _, f in read_tlogs(base, strict=True)] == frames[:5] + frames[5 + lost:]
