@@ -380,7 +380,7 @@ def _read_index(index: Path) -> list[Path]:
         try:
             entry = json.loads(line)
             name = entry["file"]
-            if not isinstance(name, str) or Path(name).name != name or not name:
+            if not isinstance(name, str) or Path(name).name != name or name in ("", ".."):
                 raise ValueError(f"file = {name!r}: expected a file name beside the index")
         except (ValueError, KeyError, TypeError) as exc:
             if n == len(lines) and not text.endswith("\n"):

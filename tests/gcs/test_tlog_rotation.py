@@ -114,9 +114,10 @@ def test_an_index_that_lists_a_missing_file_or_garbage_is_an_error_naming_it(tmp
     with pytest.raises(TlogError, match=f"lists {first.name}, which is missing"):
         tlog_files(base)
     assert len(tlog_files(tmp_path)) == w.files - 1  # the folder: the files that are left
-    index_path(base).write_text('{"file": "../../etc/passwd"}\n')
-    with pytest.raises(TlogError, match="line 1: not an index entry"):
-        tlog_files(base)
+    for line in ('{"file": "../../etc/passwd"}', '{"file": ".."}', '["run.tlog"]', "garbage"):
+        index_path(base).write_text(line + "\n")  # an index is read as untrusted input
+        with pytest.raises(TlogError, match="line 1: not an index entry"):
+            tlog_files(base)
     with pytest.raises(TlogError, match="no such tlog"):
         tlog_files(tmp_path / "other.tlog")
 
