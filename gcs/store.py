@@ -62,6 +62,7 @@ import numpy as np
 
 from .errors import LinkPlanError, StoreError
 from .linkplan import ChannelPlan, plan_from_record, plan_record
+from .lograte import RateLimitedLog
 from .vessel_id import VesselIdError, check, check_network
 
 __all__ = ["APPLICATION_ID", "ChannelRecord", "PathRecord", "SCHEMA_VERSION", "Store", "StoreError", "VesselRecord"]
@@ -72,6 +73,7 @@ APPLICATION_ID = 0x4F43_4E4F  # "OCNO" in the SQLite header: this file is an Oce
 SCHEMA_VERSION = 2  # 1: vessel and path tables only (no header); 2: + meta, application_id
 MAX_PATH_ID = 65535  # the wire's uint16, 0 excluded
 WAL_MAX_BYTES = 1 << 20  # checkpoint (TRUNCATE) once the WAL is past this after a write
+BUSY_TIMEOUT_MS = 5000  # sqlite3.connect's default, restored after a checkpoint
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _TABLES_1 = {"vessel": ("sysid", "kind", "next_path_id", "estimate"),
              "path": ("sysid", "path_id", "points", "held_first", "held_end", "current_index", "payload")}
@@ -272,6 +274,7 @@ class Store:
         self.checkpoints = 0  # WAL checkpoints run (TRUNCATE)
         self.checkpoint_errors = 0
         self.wal_bytes_max = 0  # the largest WAL seen after a write (bytes)
+        self._said = RateLimitedLog(log)  # a checkpoint failing after every write: once a minute
         self.set_aside: Path | None = None  # where an unusable file was moved (fresh=True)
         self.writes = 0  # transactions
         self.path_writes = 0  # path rows written whole (points, payload)
@@ -646,16 +649,22 @@ class Store:
         self.wal_bytes_max = max(self.wal_bytes_max, size)
         if size <= self.wal_max_bytes or self._db is None:
             return
-        try:
+        try:  # never wait on a reader (an operator's sqlite3 shell): busy now is a retry at the next write
+            self._db.execute("PRAGMA busy_timeout=0")
             busy = self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]
         except sqlite3.Error as exc:  # the writes are safe in the WAL; the next write tries again
             busy, reason = 1, str(exc)
         else:
-            reason = "busy"
+            reason = "a reader holds an older snapshot"
+        finally:
+            try:
+                self._db.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+            except sqlite3.Error:
+                pass
         if busy:
             self.checkpoint_errors += 1
-            if self.checkpoint_errors == 1:
-                log.warning("state DB %s: WAL checkpoint failed (%s); retried after each write", self.path, reason)
+            self._said.warning(reason, "state DB %s: WAL checkpoint failed (%s); retried after each write",
+                               self.path, reason)
         else:
             self.checkpoints += 1
 

@@ -84,3 +84,25 @@ def test_a_tlog_on_a_full_device_says_so_once_a_minute_with_the_count(caplog) ->
     # Each later line counts the failures held back since the one before (a retry every 5 s).
     assert all(10 <= h <= 14 for h in held) and len(lines) + sum(held) <= retries, (held, retries)
     w.close()
+
+
+def test_a_reader_holding_the_wal_delays_the_checkpoint_without_blocking_writes(tmp_path: Path) -> None:
+    import sqlite3
+
+    db = tmp_path / "gcs.db"
+    store = Store(db, wal_max_bytes=200_000)
+    store.save([_vessel(1, 1)])
+    reader = sqlite3.connect(db, isolation_level=None)
+    reader.execute("BEGIN")
+    assert reader.execute("SELECT count(*) FROM vessel").fetchone() == (1,)  # holds its snapshot
+    for pid in range(2, 6):
+        store.save([_vessel(1, pid)])  # past the bound: the checkpoint is busy, the write is not
+    held = store.stats()["checkpoint_errors"]
+    assert held >= 3 and store.stats()["save_errors"] == 0
+    reader.execute("COMMIT")
+    reader.close()
+    store.save([_vessel(1, 6)])
+    assert store.stats()["checkpoint_errors"] == held and store.stats()["checkpoints"] >= 1
+    assert os.stat(f"{db}-wal").st_size == 0  # folded and truncated once the reader let go
+    assert store._db.execute("PRAGMA busy_timeout").fetchone() == (5000,)
+    store.close()
