@@ -43,7 +43,8 @@ The disk it takes is bounded: a vessel's rows are replaced, not appended (one pa
 progress row per vessel), a vessel silent for ``[admission] retention_s`` is deleted
 (:meth:`Store.delete`), and the WAL is checkpointed with ``TRUNCATE`` whenever a write leaves it
 past ``wal_max_bytes`` (1 MiB), so it stays near that size plus one transaction instead of
-SQLite's own 1000 pages (4 MiB) plus ``journal_size_limit``.
+SQLite's own 1000 pages (4 MiB) plus ``journal_size_limit``. The checkpoint never waits: a
+reader holding an older snapshot makes it busy (counted), and the next write tries again.
 """
 
 from __future__ import annotations
