@@ -38,6 +38,13 @@ Each network's link plan and what each of its boats acknowledged (table ``channe
 record per network, :class:`ChannelRecord`) let a restarted GCS run the plan its boats still keep
 to (:mod:`gcs.core.durability`); its rows are checked like the others (a plan whose slots do not fit
 its cycle, an id out of range, is an error naming the row).
+
+The disk it takes is bounded: a vessel's rows are replaced, not appended (one path and one
+progress row per vessel), a vessel silent for ``[admission] retention_s`` is deleted
+(:meth:`Store.delete`), and the WAL is checkpointed with ``TRUNCATE`` whenever a write leaves it
+past ``wal_max_bytes`` (1 MiB), so it stays near that size plus one transaction instead of
+SQLite's own 1000 pages (4 MiB) plus ``journal_size_limit``. The checkpoint never waits: a
+reader holding an older snapshot makes it busy (counted), and the next write tries again.
 """
 
 from __future__ import annotations
@@ -58,6 +65,7 @@ from dialect.wrap import next_id
 
 from .errors import LinkPlanError, StoreError
 from .linkplan import ChannelPlan, plan_from_record, plan_record
+from .lograte import RateLimitedLog
 from .vessel_id import VesselIdError, check, check_network
 
 __all__ = ["APPLICATION_ID", "ChannelRecord", "PathRecord", "SCHEMA_VERSION", "Store", "StoreError", "VesselRecord"]
@@ -67,6 +75,8 @@ log = logging.getLogger("oceano.gcs.store")
 APPLICATION_ID = 0x4F43_4E4F  # "OCNO" in the SQLite header: this file is an Oceano GCS state DB
 SCHEMA_VERSION = 2  # 1: vessel and path tables only (no header); 2: + meta, application_id
 MAX_PATH_ID = 65535  # the wire's uint16, 0 excluded
+WAL_MAX_BYTES = 1 << 20  # checkpoint (TRUNCATE) once the WAL is past this after a write
+BUSY_TIMEOUT_MS = 5000  # sqlite3.connect's default, restored after a checkpoint
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _TABLES_1 = {"vessel": ("sysid", "kind", "next_path_id", "estimate"),
              "path": ("sysid", "path_id", "points", "held_first", "held_end", "current_index", "payload")}
@@ -255,12 +265,19 @@ class Store:
         file is moved aside), instead of raising :class:`StoreError`.
     wall : callable
         Unix seconds: names a file set aside, seeds the path id mark after lost state.
+    wal_max_bytes : int
+        Checkpoint the WAL into the file (and truncate it) once a write leaves it past this.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, fresh: bool = False,
-                 wall: Callable[[], float] = time.time) -> None:
+                 wall: Callable[[], float] = time.time, wal_max_bytes: int = WAL_MAX_BYTES) -> None:
         self.path = Path(path)
         self._wall = wall
+        self.wal_max_bytes = wal_max_bytes
+        self.checkpoints = 0  # WAL checkpoints run (TRUNCATE)
+        self.checkpoint_errors = 0
+        self.wal_bytes_max = 0  # the largest WAL seen after a write (bytes)
+        self._said = RateLimitedLog(log)  # a checkpoint failing after every write: once a minute
         self.set_aside: Path | None = None  # where an unusable file was moved (fresh=True)
         self.writes = 0  # transactions
         self.path_writes = 0  # path rows written whole (points, payload)
@@ -487,6 +504,7 @@ class Store:
             self._rollback()
             raise self._save_failed(exc) from exc
         self.writes += 1
+        self._checkpoint_if_due()
 
     def save_surveys(self, docs: dict[str, dict]) -> None:
         """Write these survey records in one transaction; a record that would not load is not
@@ -513,6 +531,7 @@ class Store:
             self._rollback()
             raise self._save_failed(exc) from exc
         self.writes += 1
+        self._checkpoint_if_due()
 
     def next_path_id_floor(self) -> int:
         """A path id no boat the store has known may still hold as its next: at least every
@@ -527,7 +546,9 @@ class Store:
         return {"path": str(self.path), "writes": self.writes, "path_writes": self.path_writes,
                 "progress_writes": self.progress_writes, "rejected": self.rejected,
                 "save_errors": self.save_errors, "last_error": self.last_error,
-                "set_aside": str(self.set_aside) if self.set_aside else None, "path_id_floor": self._mark}
+                "set_aside": str(self.set_aside) if self.set_aside else None, "path_id_floor": self._mark,
+                "checkpoints": self.checkpoints, "checkpoint_errors": self.checkpoint_errors,
+                "wal_bytes_max": self.wal_bytes_max}
 
     # ------------------------------------------------------------------ writing
     def _valid(self, v: VesselRecord) -> bool:
@@ -597,6 +618,7 @@ class Store:
         self._saved_path.update(wrote)
         self._mark = mark
         self.writes += 1
+        self._checkpoint_if_due()
         self.path_writes += whole
         self.progress_writes += progress
 
@@ -618,7 +640,36 @@ class Store:
         for v in vids:
             self._saved_path.pop(v, None)
         self.writes += 1
+        self._checkpoint_if_due()
         return n
+
+    def _checkpoint_if_due(self) -> None:
+        """Fold the WAL into the file and truncate it once it is past ``wal_max_bytes``."""
+        try:
+            size = os.stat(f"{self.path}-wal").st_size
+        except OSError:
+            return  # no WAL (yet): nothing to fold
+        self.wal_bytes_max = max(self.wal_bytes_max, size)
+        if size <= self.wal_max_bytes or self._db is None:
+            return
+        try:  # never wait on a reader (an operator's sqlite3 shell): busy now is a retry at the next write
+            self._db.execute("PRAGMA busy_timeout=0")
+            busy = self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]
+        except sqlite3.Error as exc:  # the writes are safe in the WAL; the next write tries again
+            busy, reason = 1, str(exc)
+        else:
+            reason = "a reader holds an older snapshot"
+        finally:
+            try:
+                self._db.execute(f"PRAGMA busy_timeout={BUSY_TIMEOUT_MS}")
+            except sqlite3.Error:
+                pass
+        if busy:
+            self.checkpoint_errors += 1
+            self._said.warning(reason, "state DB %s: WAL checkpoint failed (%s); retried after each write",
+                               self.path, reason)
+        else:
+            self.checkpoints += 1
 
     def _connection(self) -> sqlite3.Connection:
         if self._db is None:
