@@ -31,7 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-zenoh", action="store_true", help="no Zenoh at all")
     parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
                         help="Zenoh configuration override (json5 value), repeatable")
-    parser.add_argument("--mavlink-out", metavar="URL", help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551")
+    parser.add_argument("--mavlink-out", action="append", metavar="URL",
+                        help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551; repeatable (one endpoint "
+                             "each, replacing the config's [[mavlink_out]]); URL?network=N serves network N's vessels")
     parser.add_argument("--mavlink-out-key", metavar="FILE",
                         help="the operators' own signing key for MAVLink out (never the fleet key or a boat's): "
                              "clients must sign with it; required when the GCS has --signing-key(-dir)")
@@ -169,7 +171,9 @@ def build_config(args: argparse.Namespace):
         cfg = replace(cfg, geofence=args.geofence)
     if args.fresh_state:
         cfg = replace(cfg, fresh_state=True)
-    for name in ("mavlink_out", "tlog", "states_out", "state_db"):
+    if args.mavlink_out:
+        cfg = replace(cfg, mavlink_out=_mavlink_outs(args.mavlink_out))
+    for name in ("tlog", "states_out", "state_db"):
         if getattr(args, name):
             cfg = replace(cfg, **{name: getattr(args, name)})
     if args.mavlink_out_key:
@@ -194,6 +198,22 @@ def build_config(args: argparse.Namespace):
         except VesselIdError as exc:
             raise ConfigError(f"--mission {spec!r}: {exc}") from None
     return replace(cfg, missions=tuple(missions))
+
+
+def _mavlink_outs(texts: list[str]):
+    """``--mavlink-out URL[?network=N]``, each an endpoint (the query as ``--link`` writes it)."""
+    from gcs.config import ConfigError, LinkConfig, MavlinkOutConfig
+
+    outs = []
+    for text in texts:
+        try:
+            lc = LinkConfig.from_arg(text)
+        except ConfigError as exc:
+            raise ConfigError(f"--mavlink-out: {exc}") from None
+        if lc.accept_unsigned:
+            raise ConfigError(f"--mavlink-out {text!r}: accept_unsigned is a link's; an endpoint takes ?network=N")
+        outs.append(MavlinkOutConfig(lc.url, network=lc.network))
+    return tuple(outs)
 
 
 def _mesh(cfg, bus):
