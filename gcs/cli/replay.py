@@ -1,4 +1,8 @@
-"""``oceano replay FILE.tlog``: run the fusion again from a tlog."""
+"""``oceano replay FILE.tlog``: run the fusion again from a tlog.
+
+``--standard-tlog OUT`` writes, instead, the standard messages the MAVLink endpoint would have
+served per vessel (:mod:`gcs.standard_tlog`), a tlog any MAVLink tool draws the tracks of.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +16,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("tlog", help="a .tlog written by oceano gcs (or any MAVLink tlog)")
     parser.add_argument("--config", help="gcs.toml used for the run (its origin and fleet name)")
     parser.add_argument("--states", action="store_true", help="print every fused state as a JSON line")
+    parser.add_argument("--standard-tlog", metavar="OUT",
+                        help="write OUT (replaced): per vessel the standard messages the MAVLink endpoint would "
+                             "have served (HEARTBEAT, SYS_STATUS, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD)")
+    parser.add_argument("--every-state", action="store_true",
+                        help="with --standard-tlog: the position messages with every fused state, not at 2 Hz")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -25,6 +34,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         cfg = core_config(load_config(args.config)) if args.config else None
+        if args.standard_tlog:
+            return _standard_tlog(args, cfg)
         per: dict[int, dict] = {}
         n = 0
         for payload in replay_states(args.tlog, *([cfg] if cfg else [])):
@@ -40,4 +51,14 @@ def run(args: argparse.Namespace) -> int:
         for sysid, p in sorted(per.items()):
             print(f"  vessel {sysid}: last at t={p['t_s']:.1f} s  x={p['x_m']:.2f} y={p['y_m']:.2f} m  "
                   f"sigma={p['sigma_pos_m']:.2f} m")
+    return 0
+
+
+def _standard_tlog(args: argparse.Namespace, cfg) -> int:
+    from gcs.standard_tlog import write_standard_tlog
+
+    summary = write_standard_tlog(args.tlog, args.standard_tlog, *([cfg] if cfg else []), every_state=args.every_state)
+    print(f"{summary.total} standard messages from {summary.states} fused states of {args.tlog} to {args.standard_tlog}")
+    for vid, per in sorted(summary.messages.items()):
+        print(f"  vessel {vid}: " + ", ".join(f"{n} {name}" for name, n in per.items()))
     return 0

@@ -22,6 +22,19 @@ from .params import Param, vessel_params
 from .telemetry import VesselView
 
 
+def vessel_view(core: GcsCore, v, state: dict | None) -> VesselView:
+    """Vessel ``v`` of ``core`` as the proxy shows it, at ``state`` (an ``oceano.state/1`` payload; None: no fix)."""
+    origin = core.config.origin
+    base = dict(vid=v.vid, sysid=v.sysid, kind=v.kind, mode=v.mode, armed=v.armed, lost=core.is_lost(v.vid),
+                home_lat_deg=origin.lat_deg, home_lon_deg=origin.lon_deg, home_alt_m=origin.alt_m)
+    if state is not None:
+        p = state
+        base.update(lat_deg=p["lat_deg"], lon_deg=p["lon_deg"], vx_mps=p["vx_mps"], vy_mps=p["vy_mps"],
+                    heading_rad=p["heading_rad"], yaw_rate_radps=p["yaw_rate_radps"],
+                    sigma_pos_m=p["sigma_pos_m"], t_s=p["t_s"])
+    return VesselView(**base)
+
+
 class CoreFleet:
     """The vessels of ``network`` of ``core``; ``execute`` carries out the core's actions."""
 
@@ -31,20 +44,9 @@ class CoreFleet:
         self.network = network
 
     def views(self, now_s: float) -> list[VesselView]:
-        core, origin = self.core, self.core.config.origin
-        out = []
-        for v in core.vessels.values():
-            if v.network != self.network:
-                continue
-            base = dict(vid=v.vid, sysid=v.sysid, kind=v.kind, mode=v.mode, armed=v.armed, lost=core.is_lost(v.vid),
-                        home_lat_deg=origin.lat_deg, home_lon_deg=origin.lon_deg, home_alt_m=origin.alt_m)
-            if v.fused is not None:
-                p = core.state_payload(v)
-                base.update(lat_deg=p["lat_deg"], lon_deg=p["lon_deg"], vx_mps=p["vx_mps"], vy_mps=p["vy_mps"],
-                            heading_rad=p["heading_rad"], yaw_rate_radps=p["yaw_rate_radps"],
-                            sigma_pos_m=p["sigma_pos_m"], t_s=p["t_s"])
-            out.append(VesselView(**base))
-        return out
+        core = self.core
+        return [vessel_view(core, v, core.state_payload(v) if v.fused is not None else None)
+                for v in core.vessels.values() if v.network == self.network]
 
     def vid(self, sysid: int) -> int:
         return vessel_id(self.network, sysid)
@@ -101,4 +103,4 @@ class CoreFleet:
                              plan.rate_hz if plan else cfg.rate_hz, plan.cycle_s if plan else cfg.cycle_s)
 
 
-__all__ = ["CoreFleet"]
+__all__ = ["CoreFleet", "vessel_view"]

@@ -1,0 +1,132 @@
+"""A tlog of what the MAVLink endpoint would have served: standard messages per vessel, from a replay.
+
+``oceano replay --standard-tlog OUT run.tlog`` runs the fusion again from the GCS's own tlog
+(as :func:`gcs.replay.replay_states` does) and writes, for every vessel, the standard messages
+the vehicle proxy (:mod:`gcs.proxy`) streams to QGroundControl or MAVProxy: HEARTBEAT,
+SYS_STATUS, GLOBAL_POSITION_INT, ATTITUDE and VFR_HUD, built by the proxy's own builders
+(:mod:`gcs.proxy.telemetry`, from :func:`gcs.proxy.fleet.vessel_view`) and sent from the
+vessel's system id, component MAV_COMP_ID_AUTOPILOT1, as the proxy sends them. So any tool
+that reads a tlog (mavlogdump, mavgraph, MAVExplorer, QGroundControl's log replay) draws the
+tracks without the oceano dialect.
+
+Timing, by the fused states: each message is due at the proxy's default interval
+(:data:`gcs.proxy.streams.DEFAULT_INTERVALS_S`: GLOBAL_POSITION_INT and ATTITUDE at 2 Hz,
+the rest at 1 Hz) on the vessel's own clock (the state's ``t_s``), or with every state
+(``every_state``) for the position messages; ``time_boot_ms`` is the state's ``t_s`` in ms, so
+a message names the fused state it shows. A record's timestamp is that of the tlog record
+whose frame produced the state (when the GCS received it, Unix time).
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dialect._generated import oceano as mav
+from dialect.messages import GCS_SYSTEM_ID
+from dialect.stream import Encoder
+
+from .core import CoreConfig, GcsCore, Publish
+from .errors import TlogError
+from .proxy.fleet import vessel_view
+from .proxy.streams import DEFAULT_INTERVALS_S
+from .proxy.telemetry import build
+from .replay import _source_system
+from .tlog import read_tlog
+
+#: The messages written per vessel, in the order written when several are due together.
+MESSAGES = (mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_SYS_STATUS, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+            mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_VFR_HUD)
+#: Written with every fused state under ``every_state`` (the track at the fusion's rate).
+POSITION_MESSAGES = frozenset({mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ATTITUDE,
+                               mav.MAVLINK_MSG_ID_VFR_HUD})
+_EARLY_S = 1e-3  # a state this much before the due time counts as on time (boat clocks jitter by ms)
+_STAMP = struct.Struct(">Q")  # a tlog record's timestamp: microseconds since the Unix epoch, big-endian
+
+
+@dataclass
+class StandardTlogSummary:
+    """What :func:`write_standard_tlog` wrote: states replayed, messages per vessel id and name."""
+
+    states: int = 0
+    messages: dict[int, dict[str, int]] = field(default_factory=dict)
+
+    @property
+    def total(self) -> int:
+        return sum(sum(per.values()) for per in self.messages.values())
+
+
+def timed_states(records: Iterable[tuple[float, bytes]], config: CoreConfig = CoreConfig()
+                 ) -> Iterator[tuple[float, GcsCore, dict]]:
+    """``(record time, core, state payload)`` of every fused state replayed from tlog ``records``.
+
+    The core is the replay's, just after the state: its vessel model (mode, armed) is what the
+    proxy would have read at that moment. The GCS's own frames (system id 255) are skipped.
+    """
+    core = GcsCore(config)
+    core.add_link("replay", datagram=True)
+    for t_s, frame in records:
+        if _source_system(frame) == GCS_SYSTEM_ID:
+            continue
+        for action in core.receive("replay", "tlog", frame, t_s):
+            if isinstance(action, Publish) and action.what == "state":
+                yield t_s, core, action.payload
+
+
+def standard_records(states: Iterable[tuple[float, GcsCore, dict]], *, every_state: bool = False,
+                     summary: StandardTlogSummary | None = None) -> Iterator[tuple[float, bytes]]:
+    """The ``(record time, frame)`` of the standard messages due at each of ``states``."""
+    summary = summary if summary is not None else StandardTlogSummary()
+    encoders: dict[int, Encoder] = {}
+    due_s: dict[tuple[int, int], float] = {}  # (vessel id, message id) -> the boat time it is next due
+    for t_rec, core, payload in states:
+        summary.states += 1
+        v = core.vessels.get(payload["vessel"])
+        if v is None:
+            continue
+        view = vessel_view(core, v, payload)
+        enc = encoders.get(v.vid)
+        if enc is None:
+            enc = encoders[v.vid] = Encoder(v.sysid, mav.MAV_COMP_ID_AUTOPILOT1)
+        counts = summary.messages.setdefault(v.vid, {})
+        for msgid in MESSAGES:
+            key, due = (v.vid, msgid), due_s.get((v.vid, msgid))
+            if due is not None and view.t_s < due - _EARLY_S and not (every_state and msgid in POSITION_MESSAGES):
+                continue
+            msg = build(msgid, view, round(view.t_s * 1000))
+            if msg is None:
+                continue
+            interval = DEFAULT_INTERVALS_S[msgid]
+            # The cadence is kept (intervals summed); after a silence it starts again, no burst to catch up.
+            due_s[key] = (due if due is not None and view.t_s - due < interval else view.t_s) + interval
+            counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+            yield t_rec, enc.encode(msg)
+
+
+def write_standard_tlog(source: str | Path, out: str | Path, config: CoreConfig = CoreConfig(), *,
+                        every_state: bool = False) -> StandardTlogSummary:
+    """Replay tlog ``source`` and write the standard tlog ``out`` (replaced); what was written.
+
+    Raises :class:`~gcs.errors.TlogError` for a bad source (or ``out`` naming it) and ``OSError``
+    when ``out`` cannot be written.
+    """
+    src, dst = Path(source), Path(out)
+    if dst.exists() and src.exists() and os.path.samefile(src, dst):
+        raise TlogError(f"{dst}: the standard tlog would replace its own source; name another file")
+    summary = StandardTlogSummary()
+    records = standard_records(timed_states(read_tlog(src), config), every_state=every_state, summary=summary)
+    tmp = dst.with_name(dst.name + ".part")
+    try:
+        with open(tmp, "wb") as f:
+            for t_rec, frame in records:
+                f.write(_STAMP.pack(max(0, round(t_rec * 1e6))) + frame)
+        os.replace(tmp, dst)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return summary
+
+
+__all__ = ["MESSAGES", "StandardTlogSummary", "standard_records", "timed_states", "write_standard_tlog"]
