@@ -114,6 +114,15 @@ def test_after_install_stock_mavlogdump_decodes_every_frame_and_uninstall_leaves
         assert types == [mav.mavlink_map[i].msgname for i in OCEANO_IDS] + [
             "OCEANO_SAMPLE_BATCH", "HEARTBEAT", "COMMAND_LONG"]
         assert "UNKNOWN" not in out.stdout and "BAD_DATA" not in out.stdout
+    # MAVExplorer and other mavutil readers take the dialect from MAVLINK_DIALECT, not a flag.
+    env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"} | {"PYTHONPATH": str(tmp_path / "site"),
+                                                                       "MAVLINK_DIALECT": "oceano"}
+    read = subprocess.run([sys.executable, "-c", "import sys; from pymavlink import mavutil\n"
+                           "m = mavutil.mavlink_connection(sys.argv[1])\n"
+                           "while (msg := m.recv_msg()) is not None: print(msg.get_type())", str(tlog)],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120, env=env)
+    assert read.returncode == 0, read.stderr
+    assert read.stdout.split() == types
     assert (dialects / "v20" / "__pycache__").is_dir()  # the tool compiled our module there
     undone = _oceano("install", "--uninstall", "--target", str(dialects))
     assert undone.returncode == 0, undone.stderr
