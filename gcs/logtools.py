@@ -7,7 +7,9 @@ generated dialect (``dialect._generated.oceano``, made by pymavlink's own mavgen
 module names in this process only, sets ``MAVLINK20`` for the tool, and runs the tool as its
 script with ``--dialect oceano`` put before the caller's arguments: nothing is installed into
 pymavlink. This is what ``oceano logdump`` does; the tools' global state (mavutil's current
-dialect) lives and dies with that one command.
+dialect) lives and dies with that one command. To run the stock tools themselves (``mavlogdump.py
+--dialect oceano``, MAVExplorer), ``oceano dialect install`` writes the same module into
+pymavlink instead (:mod:`gcs.dialect_install`).
 """
 
 from __future__ import annotations

@@ -9,16 +9,19 @@ vessel's system id, component MAV_COMP_ID_AUTOPILOT1, as the proxy sends them. S
 that reads a tlog (mavlogdump, mavgraph, MAVExplorer, QGroundControl's log replay) draws the
 tracks without the oceano dialect.
 
-Timing, by the fused states: each message is due at the proxy's default interval
+Timing, by the fused states: each message is written at the proxy's default interval
 (:data:`gcs.proxy.streams.DEFAULT_INTERVALS_S`: GLOBAL_POSITION_INT and ATTITUDE at 2 Hz,
-the rest at 1 Hz) on the vessel's own clock (the state's ``t_s``), or with every state
-(``every_state``) for the position messages; ``time_boot_ms`` is the state's ``t_s`` in ms, so
-a message names the fused state it shows. A record's timestamp is that of the tlog record
-whose frame produced the state (when the GCS received it, Unix time).
+the rest at 1 Hz) on the vessel's own clock (the state's ``t_s``): with the first state of each
+interval, none for an interval without one; or with every state (``every_state``) for the
+position messages; ``time_boot_ms`` is the state's ``t_s`` in ms, so
+a message names the fused state it shows. A record's timestamp is when the GCS received the
+frame behind the state (Unix time), less the state's age within that frame (a batch holds
+several moments), never before the record written last.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 from collections.abc import Iterable, Iterator
@@ -43,7 +46,6 @@ MESSAGES = (mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_SYS_STATUS, mav.MAV
 #: Written with every fused state under ``every_state`` (the track at the fusion's rate).
 POSITION_MESSAGES = frozenset({mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ATTITUDE,
                                mav.MAVLINK_MSG_ID_VFR_HUD})
-_EARLY_S = 1e-3  # a state this much before the due time counts as on time (boat clocks jitter by ms)
 _STAMP = struct.Struct(">Q")  # a tlog record's timestamp: microseconds since the Unix epoch, big-endian
 
 
@@ -60,54 +62,71 @@ class StandardTlogSummary:
 
 
 def timed_states(records: Iterable[tuple[float, bytes]], config: CoreConfig = CoreConfig()
-                 ) -> Iterator[tuple[float, GcsCore, dict]]:
-    """``(record time, core, state payload)`` of every fused state replayed from tlog ``records``.
+                 ) -> Iterator[tuple[float, GcsCore, list[dict]]]:
+    """``(record time, core, state payloads)`` of every tlog record that gave fused states, replayed.
 
-    The core is the replay's, just after the state: its vessel model (mode, armed) is what the
-    proxy would have read at that moment. The GCS's own frames (system id 255) are skipped.
+    The core is the replay's, just after the record: its vessel model (mode, armed) is what the
+    proxy would have read then. The GCS's own frames (system id 255) are skipped.
     """
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
     for t_s, frame in records:
         if _source_system(frame) == GCS_SYSTEM_ID:
             continue
-        for action in core.receive("replay", "tlog", frame, t_s):
-            if isinstance(action, Publish) and action.what == "state":
-                yield t_s, core, action.payload
+        states = [a.payload for a in core.receive("replay", "tlog", frame, t_s)
+                  if isinstance(a, Publish) and a.what == "state"]
+        if states:
+            yield t_s, core, states
 
 
-def standard_records(states: Iterable[tuple[float, GcsCore, dict]], *, every_state: bool = False,
-                     summary: StandardTlogSummary | None = None) -> Iterator[tuple[float, bytes]]:
-    """The ``(record time, frame)`` of the standard messages due at each of ``states``."""
+def standard_records(states: Iterable[tuple[float, GcsCore, list[dict]]], *, every_state: bool = False,
+                     time_scale: float = 1.0, summary: StandardTlogSummary | None = None
+                     ) -> Iterator[tuple[float, bytes]]:
+    """The ``(record time, frame)`` of the standard messages due at each of ``states`` (as
+    :func:`timed_states` gives them), in time order.
+
+    A record of a batch holds states of several moments: each is stamped as long before the
+    record as it is older (boat clock, divided by ``time_scale``: the run's ``--time-scale``) than
+    the vessel's latest state in that record, and never before what was written already, so a
+    tool's time axis shows them spread as they happened.
+    """
+    if not time_scale > 0:
+        raise ValueError(f"time_scale {time_scale}: must be positive")
     summary = summary if summary is not None else StandardTlogSummary()
     encoders: dict[int, Encoder] = {}
-    due_s: dict[tuple[int, int], float] = {}  # (vessel id, message id) -> the boat time it is next due
-    for t_rec, core, payload in states:
-        summary.states += 1
-        v = core.vessels.get(payload["vessel"])
-        if v is None:
-            continue
-        view = vessel_view(core, v, payload)
-        enc = encoders.get(v.vid)
-        if enc is None:
-            enc = encoders[v.vid] = Encoder(v.sysid, mav.MAV_COMP_ID_AUTOPILOT1)
-        counts = summary.messages.setdefault(v.vid, {})
-        for msgid in MESSAGES:
-            key, due = (v.vid, msgid), due_s.get((v.vid, msgid))
-            if due is not None and view.t_s < due - _EARLY_S and not (every_state and msgid in POSITION_MESSAGES):
+    # (vessel id, message id) -> the interval (of the boat clock) it was last written in: one per interval,
+    # whatever the fusion's rate and the boats' clock jitter, none for an interval without a state.
+    last_slot: dict[tuple[int, int], int] = {}
+    stamp_s = -math.inf
+    for t_rec, core, payloads in states:
+        latest_s: dict[int, float] = {}
+        for p in payloads:
+            latest_s[p["vessel"]] = max(latest_s.get(p["vessel"], -math.inf), p["t_s"])
+        for payload in payloads:
+            summary.states += 1
+            v = core.vessels.get(payload["vessel"])
+            if v is None:
                 continue
-            msg = build(msgid, view, round(view.t_s * 1000))
-            if msg is None:
-                continue
-            interval = DEFAULT_INTERVALS_S[msgid]
-            # The cadence is kept (intervals summed); after a silence it starts again, no burst to catch up.
-            due_s[key] = (due if due is not None and view.t_s - due < interval else view.t_s) + interval
-            counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
-            yield t_rec, enc.encode(msg)
+            view = vessel_view(core, v, payload)
+            stamp_s = max(stamp_s, t_rec - (latest_s[v.vid] - view.t_s) / time_scale)
+            enc = encoders.get(v.vid)
+            if enc is None:
+                enc = encoders[v.vid] = Encoder(v.sysid, mav.MAV_COMP_ID_AUTOPILOT1)
+            counts = summary.messages.setdefault(v.vid, {})
+            for msgid in MESSAGES:
+                key, slot = (v.vid, msgid), math.floor(view.t_s / DEFAULT_INTERVALS_S[msgid])
+                if slot == last_slot.get(key) and not (every_state and msgid in POSITION_MESSAGES):
+                    continue
+                msg = build(msgid, view, round(view.t_s * 1000))
+                if msg is None:
+                    continue
+                last_slot[key] = slot
+                counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+                yield stamp_s, enc.encode(msg)
 
 
 def write_standard_tlog(source: str | Path, out: str | Path, config: CoreConfig = CoreConfig(), *,
-                        every_state: bool = False) -> StandardTlogSummary:
+                        every_state: bool = False, time_scale: float = 1.0) -> StandardTlogSummary:
     """Replay tlog ``source`` and write the standard tlog ``out`` (replaced); what was written.
 
     Raises :class:`~gcs.errors.TlogError` for a bad source (or ``out`` naming it) and ``OSError``
@@ -117,7 +136,8 @@ def write_standard_tlog(source: str | Path, out: str | Path, config: CoreConfig 
     if dst.exists() and src.exists() and os.path.samefile(src, dst):
         raise TlogError(f"{dst}: the standard tlog would replace its own source; name another file")
     summary = StandardTlogSummary()
-    records = standard_records(timed_states(read_tlog(src), config), every_state=every_state, summary=summary)
+    records = standard_records(timed_states(read_tlog(src), config), every_state=every_state,
+                               time_scale=time_scale, summary=summary)
     tmp = dst.with_name(dst.name + ".part")
     try:
         with open(tmp, "wb") as f:

@@ -21,6 +21,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "have served (HEARTBEAT, SYS_STATUS, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD)")
     parser.add_argument("--every-state", action="store_true",
                         help="with --standard-tlog: the position messages with every fused state, not at 2 Hz")
+    parser.add_argument("--time-scale", type=float, default=1.0, metavar="X",
+                        help="with --standard-tlog: the run's oceano gcs --time-scale (boat seconds per wall "
+                             "second), to stamp a batch's states apart (default 1)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,7 +60,10 @@ def run(args: argparse.Namespace) -> int:
 def _standard_tlog(args: argparse.Namespace, cfg) -> int:
     from gcs.standard_tlog import write_standard_tlog
 
-    summary = write_standard_tlog(args.tlog, args.standard_tlog, *([cfg] if cfg else []), every_state=args.every_state)
+    if not args.time_scale > 0:
+        raise ConfigError(f"--time-scale {args.time_scale}: must be positive")
+    summary = write_standard_tlog(args.tlog, args.standard_tlog, *([cfg] if cfg else []), every_state=args.every_state,
+                                  time_scale=args.time_scale)
     print(f"{summary.total} standard messages from {summary.states} fused states of {args.tlog} to {args.standard_tlog}")
     for vid, per in sorted(summary.messages.items()):
         print(f"  vessel {vid}: " + ", ".join(f"{n} {name}" for name, n in per.items()))

@@ -29,22 +29,21 @@ OCEANO_IDS = sorted(i for i in mav.mavlink_map if 54000 <= i < 54100)
 
 
 def _overlay(root: Path) -> Path:
-    """A pymavlink package under ``root`` (returned: its ``dialects``) made of links to the installed one's files."""
+    """A pymavlink package under ``root`` (returned: its ``dialects``): its own folders, links to the
+    installed one's files (so whatever Python or a test writes stays in ``root``)."""
     real = Path(next(iter(importlib.util.find_spec("pymavlink").submodule_search_locations)))
-    pkg = root / "pymavlink"
 
-    def mirror(src: Path, dst: Path, real_dirs: tuple[str, ...]) -> None:
+    def mirror(src: Path, dst: Path) -> None:
         dst.mkdir(parents=True)
         for entry in src.iterdir():
-            if entry.name == "__pycache__":
-                continue
-            if entry.name in real_dirs:
-                mirror(entry, dst / entry.name, ("v10", "v20") if entry.name == "dialects" else ())
+            if entry.is_dir():
+                if entry.name != "__pycache__":
+                    mirror(entry, dst / entry.name)
             else:
                 (dst / entry.name).symlink_to(entry)
 
-    mirror(real, pkg, ("dialects",))
-    return pkg / "dialects"
+    mirror(real, root / "pymavlink")
+    return root / "pymavlink" / "dialects"
 
 
 def _tree(folder: Path) -> dict[str, str]:

@@ -57,7 +57,7 @@ def test_stock_mavlogdump_reads_each_vessels_track_of_fused_states(tmp_path: Pat
     src, out = _tlog(tmp_path / "run.tlog"), tmp_path / "standard.tlog"
     done = _replay("--standard-tlog", str(out), str(src))
     assert done.returncode == 0, done.stderr
-    assert "vessel 1: " in done.stdout and "24 GLOBAL_POSITION_INT" in done.stdout
+    assert "vessel 1: " in done.stdout and "vessel 2: " in done.stdout
     dump = subprocess.run([sys.executable, str(MAVLOGDUMP), "--format", "json", "--show-source", str(out)],
                           capture_output=True, text=True, timeout=120, env=_env())
     assert dump.returncode == 0, dump.stderr
@@ -73,13 +73,14 @@ def test_stock_mavlogdump_reads_each_vessels_track_of_fused_states(tmp_path: Pat
     for sysid, got in by_sys.items():
         assert {m["meta"]["type"] for m in got} == STANDARD and {m["meta"]["srcComponent"] for m in got} == {1}
         track = [m["data"] for m in got if m["meta"]["type"] == "GLOBAL_POSITION_INT"]
-        assert len(track) == 24  # 2 Hz (the proxy's default) over 11.8 s of fused states
+        # The proxy's default 2 Hz: one per half second of the boat clock that has a fused state.
+        assert len(track) == len({ms // 500 for ms in states[sysid]}) and 23 <= len(track) <= 25
         for gpi in track:
             p = states[sysid][gpi["time_boot_ms"]]  # every position names the fused state it shows
             assert (gpi["lat"], gpi["lon"]) == (round(p["lat_deg"] * 1e7), round(p["lon_deg"] * 1e7))
-        assert sum(m["meta"]["type"] == "HEARTBEAT" for m in got) == 12
-    lon = {s: sum(m["data"]["lon"] for m in got if m["meta"]["type"] == "GLOBAL_POSITION_INT") for s, got in by_sys.items()}
-    assert lon[2] > lon[1]  # boat 2 sails 200 m east of boat 1: two tracks, not one
+        assert sum(m["meta"]["type"] == "HEARTBEAT" for m in got) == len({ms // 1000 for ms in states[sysid]})
+    lon = {s: [m["data"]["lon"] for m in got if m["meta"]["type"] == "GLOBAL_POSITION_INT"] for s, got in by_sys.items()}
+    assert min(lon[2]) > max(lon[1])  # boat 2 sails 200 m east of boat 1: two tracks, not one
     stamps = [m["meta"]["timestamp"] for m in msgs]
     assert stamps == sorted(stamps) and 1_800_000_000.0 <= stamps[0] and stamps[-1] <= 1_800_000_012.0
 
@@ -94,7 +95,30 @@ def test_every_state_writes_the_track_at_the_fusions_rate(tmp_path: Path) -> Non
             if isinstance(f, Frame) and f.msgid == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
                 seen[f.sysid] += 1
     assert seen == {1: N, 2: N} and summary.messages[1]["GLOBAL_POSITION_INT"] == N
-    assert summary.messages[1]["HEARTBEAT"] == 12  # the others keep their interval
+    assert summary.messages[1]["HEARTBEAT"] in (12, 13)  # the others keep their interval (1 Hz over 11.8 s)
+
+
+def test_the_states_of_a_batch_are_stamped_apart_as_they_happened(tmp_path: Path) -> None:
+    samples, enc = realistic_samples(25), Encoder(4, 1)
+    src = tmp_path / "batches.tlog"
+    with TlogWriter(src) as w:  # five batches of five samples (0.8 s of boat time each), one a second
+        for k in range(5):
+            w.write(1_800_000_001.0 + k, enc.encode(dm.SampleBatch(tuple(samples[5 * k:5 * k + 5]))))
+    for scale in (1.0, 4.0):
+        out = tmp_path / f"standard-{scale}.tlog"
+        write_standard_tlog(src, out, every_state=True, time_scale=scale)
+        parser, track = FrameParser(), []
+        for stamp, frame in read_tlog(out, strict=True):
+            for f in parser.feed(frame):
+                if isinstance(f, Frame) and f.msgid == mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+                    track.append((stamp, f.message.time_boot_ms))
+        assert len(track) == 25
+        for k in range(5):
+            batch = track[5 * k:5 * k + 5]
+            last_ms = samples[5 * k + 4].time_boot_ms
+            assert [ms for _, ms in batch] == [s.time_boot_ms for s in samples[5 * k:5 * k + 5]]
+            for stamp, ms in batch:  # the newest at the record's time, each older one its age earlier
+                assert abs(stamp - (1_800_000_001.0 + k - (last_ms - ms) / 1000 / scale)) < 2e-6
 
 
 def test_the_source_is_never_replaced_and_a_bad_one_leaves_no_output(tmp_path: Path) -> None:
