@@ -42,6 +42,7 @@ def test_a_bad_endpoint_is_a_config_error_naming_the_flag(text: str, match: str)
         _config("--mavlink-out", text)
 
 
+@pytest.mark.e2e
 def test_two_endpoints_on_the_command_line_both_serve_the_vessel() -> None:
     link = free_udp_port()
     boat = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
