@@ -12,11 +12,11 @@ tracks without the oceano dialect.
 Timing, by the fused states: each message is written at the proxy's default interval
 (:data:`gcs.proxy.streams.DEFAULT_INTERVALS_S`: GLOBAL_POSITION_INT and ATTITUDE at 2 Hz,
 the rest at 1 Hz) on the vessel's own clock (the state's ``t_s``): with the first state of each
-interval, none for an interval without one; or with every state (``every_state``) for the
-position messages; ``time_boot_ms`` is the state's ``t_s`` in ms, so
-a message names the fused state it shows. A record's timestamp is when the GCS received the
-frame behind the state (Unix time), less the state's age within that frame (a batch holds
-several moments), never before the record written last.
+interval, none for an interval without one; or, for the position messages, with every state
+(``every_state``). ``time_boot_ms`` is the state's ``t_s`` in ms, so a message names the fused
+state it shows. A record's timestamp is when the GCS received the frame behind the state (Unix
+time), less the state's age within that frame (a batch holds several moments), never before
+the record written last.
 """
 
 from __future__ import annotations

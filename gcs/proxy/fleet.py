@@ -16,22 +16,20 @@ import numpy as np
 
 from planner import to_local
 
-from ..core import GcsCore
+from ..core import GcsCore, Vessel
 from ..vessel_id import split, vessel_id
 from .params import Param, vessel_params
 from .telemetry import VesselView
 
 
-def vessel_view(core: GcsCore, v, state: dict | None) -> VesselView:
+def vessel_view(core: GcsCore, v: Vessel, state: dict | None) -> VesselView:
     """Vessel ``v`` of ``core`` as the proxy shows it, at ``state`` (an ``oceano.state/1`` payload; None: no fix)."""
     origin = core.config.origin
     base = dict(vid=v.vid, sysid=v.sysid, kind=v.kind, mode=v.mode, armed=v.armed, lost=core.is_lost(v.vid),
                 home_lat_deg=origin.lat_deg, home_lon_deg=origin.lon_deg, home_alt_m=origin.alt_m)
     if state is not None:
-        p = state
-        base.update(lat_deg=p["lat_deg"], lon_deg=p["lon_deg"], vx_mps=p["vx_mps"], vy_mps=p["vy_mps"],
-                    heading_rad=p["heading_rad"], yaw_rate_radps=p["yaw_rate_radps"],
-                    sigma_pos_m=p["sigma_pos_m"], t_s=p["t_s"])
+        base.update({k: state[k] for k in ("lat_deg", "lon_deg", "vx_mps", "vy_mps", "heading_rad",
+                                           "yaw_rate_radps", "sigma_pos_m", "t_s")})
     return VesselView(**base)
 
 
