@@ -143,11 +143,13 @@ def install(target: str | Path | None = None) -> list[Change]:
             else:
                 raise DialectInstallError(f"{path}: a file this command did not write is in the way; "
                                           "nothing was installed (move it aside, then install again)")
-    for rel, data in plan:
-        _write(folder / rel, data)
-        recorded[rel] = _sha(data)
-        changes.append(Change(folder / rel, "wrote"))
-    _save_manifest(folder, recorded)
+    try:
+        for rel, data in plan:
+            _write(folder / rel, data)
+            recorded[rel] = _sha(data)
+            changes.append(Change(folder / rel, "wrote"))
+    finally:  # a write that fails (no permission, a full disk) still leaves what was written uninstallable
+        _save_manifest(folder, recorded)
     return sorted(changes, key=lambda c: str(c.path))
 
 

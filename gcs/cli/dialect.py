@@ -24,11 +24,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from gcs.dialect_install import DialectInstallError, install, uninstall
+    from gcs.dialect_install import install, uninstall
 
     try:
         changes = (uninstall if args.uninstall else install)(args.target)
-    except DialectInstallError as exc:
+    except OSError as exc:  # DialectInstallError, or a folder we may not write (a system pymavlink)
         print(f"oceano dialect: {exc}", file=sys.stderr)
         return 2
     for c in changes:
