@@ -127,7 +127,8 @@ def standard_records(states: Iterable[tuple[float, GcsCore, list[dict]]], *, eve
 
 def write_standard_tlog(source: str | Path, out: str | Path, config: CoreConfig = CoreConfig(), *,
                         every_state: bool = False, time_scale: float = 1.0) -> StandardTlogSummary:
-    """Replay tlog ``source`` (one file, or a rotated log's index, base name or folder) and write the standard tlog ``out`` (replaced); what was written.
+    """Replay tlog ``source`` (one file, or a rotated log's index, base name or folder) and write
+    the standard tlog ``out`` (replaced); what was written.
 
     Raises :class:`~gcs.errors.TlogError` for a bad source (or ``out`` naming it) and ``OSError``
     when ``out`` cannot be written.
