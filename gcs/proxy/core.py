@@ -14,17 +14,29 @@ What a client asks is answered in three ways. Telemetry, parameters, the home po
 TIMESYNC, PING, PROTOCOL_VERSION, MAVFTP (a prompt NAK: not supported), fence and rally lists
 (empty) are answered by the GCS from what it knows. Commands that change a vessel
 (:mod:`gcs.proxy.commands`) become operator verbs run through the fleet (the same validated path
-as the Zenoh ``command`` queryable): a refused verb is DENIED at once, an accepted one is
-answered with the boat's own COMMAND_ACK as the radio brought it
-back, or FAILED after the uplink's retries or ``ack_timeout_s``; a stock boat's is ACCEPTED once
-its reported mode/arming shows the change. A client that sends the command again before the
-answer (the command protocol's retry) is told IN_PROGRESS, so it waits instead of retrying;
-but a retried mode change or arming (:data:`QUIET_RETRIES`) is absorbed without an answer, since
-MAVSDK ends those calls at an IN_PROGRESS (``mission_raw.start_mission`` reads it as BUSY, and
-its mission plugin crashes on the real answer after it): the boat's COMMAND_ACK is their
-first and only answer. An uploaded mission becomes waypoints for the
-planner (verb ``assign``): the GCS plans the Euler-spiral path and uplinks it in windows;
-MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it.
+as the Zenoh ``command`` queryable): a refused verb is DENIED at once; an accepted one is
+answered at once, in the way each stock client keeps waiting on (MAVSDK's
+``mavlink_command_sender.cpp`` and QGroundControl's ``MavCommandQueue.cc`` were read for it):
+
+* Arming, MISSION_START, DO_REPOSITION, RTL: IN_PROGRESS at once, again every
+  :data:`PROGRESS_EVERY_S` of wall time and to every retry, then the final result: the boat's
+  own COMMAND_ACK as the radio brought it back, or FAILED with a STATUSTEXT saying why (the
+  uplink's retries spent, or no answer in ``ack_timeout_s``). MAVSDK restarts a 3 s timeout at
+  each IN_PROGRESS and QGroundControl its 1.2 s one (without retrying), so neither gives up
+  while the boat is being reached.
+* Mode changes (DO_SET_MODE, SET_MODE: :data:`MODE_CHANGES`): ACCEPTED at once (and to every
+  retry) with a STATUSTEXT that the boat's answer follows, since MAVSDK's mission plugins end a
+  mode change at an IN_PROGRESS (``start_mission`` and ``pause_mission`` read it as BUSY, then
+  crash setting their result again on the real answer) and its action plugin arms from AUTO
+  after one. If the boat then refuses it or never confirms, a STATUSTEXT (severity ERROR) says
+  so; no late COMMAND_ACK is sent, as MAVSDK matches an ack by command id alone and would end
+  a later call of the same command with it. The HEARTBEAT shows the mode the boat reports.
+
+An uploaded mission becomes waypoints for the planner (verb ``assign``, its MISSION_ACK at once):
+the GCS plans the Euler-spiral path and uplinks it in windows; MISSION_CURRENT and
+MISSION_ITEM_REACHED follow the boat's progress along it. A vessel the GCS holds lost sends
+nothing on the endpoint (no HEARTBEAT, no frozen position with a fresh time), so ground stations
+judge its link lost as they do a vehicle's; its telemetry resumes when it is heard again.
 """
 
 from __future__ import annotations
@@ -53,6 +65,7 @@ from .streams import ClientStreams
 from .telemetry import VesselView, build
 
 ACK_TIMEOUT_S = 60.0  # an operated command without the boat's answer this long: FAILED (GCS s)
+PROGRESS_EVERY_S = 0.5  # wall s between IN_PROGRESS repeats (under QGroundControl's 1.2 s ack timeout)
 _NAV = mav.MAV_CMD_NAV_WAYPOINT
 _POSITION_IGNORED = 0b111  # SET_POSITION_TARGET_* type_mask: x, y, z not given
 #: Frames of a waypoint the planner takes (MISSION_ITEM_INT carries 1e-7 degrees in any of them).
@@ -73,9 +86,8 @@ class Fleet(Protocol):
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]: ...
     def params(self, vid: int) -> tuple[Param, ...]: ...
 
-#: Commands (and SET_MODE's message id) whose retries get no IN_PROGRESS, see the module docstring.
-QUIET_RETRIES = frozenset({mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_CMD_COMPONENT_ARM_DISARM,
-                           mav.MAV_CMD_MISSION_START})
+#: Answered ACCEPTED at once, never IN_PROGRESS (DO_SET_MODE and SET_MODE's message id): see the module docstring.
+MODE_CHANGES = frozenset({mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE})
 
 
 @dataclass(frozen=True)
@@ -193,6 +205,9 @@ class Pending:
     oceano: bool
     mark: int
     deadline_s: float
+    asked: bool = True  # the client asked by a command and waits on a COMMAND_ACK (not a guided item)
+    provisional: bool = False  # answered ACCEPTED before the boat's answer (a mode change)
+    progress_s: float | None = None  # wall s of the next IN_PROGRESS (None: set at the next tick)
 
 
 @dataclass
@@ -218,8 +233,11 @@ class ProxyStats:
     commands: int = 0
     commands_refused: int = 0  # a verb refused (CommandError): DENIED
     commands_unsupported: int = 0
-    commands_retried: int = 0  # a client's retry of a command in flight (IN_PROGRESS, or absorbed)
+    commands_retried: int = 0  # a client's retry of a command in flight (answered again)
     commands_failed: int = 0  # no answer from the boat in time, or the retries spent
+    commands_provisional: int = 0  # mode changes answered ACCEPTED before the boat's answer
+    commands_unconfirmed: int = 0  # of those, the boat refused or never confirmed (a STATUSTEXT said so)
+    progress_sent: int = 0  # IN_PROGRESS answers, first, repeated and to retries
     missions_uploaded: int = 0
     missions_refused: int = 0
     params_refused: int = 0
@@ -228,8 +246,14 @@ class ProxyStats:
     bad_signatures: int = 0  # signed with another key, replayed, or from the future
 
 
-def _text(sysid_text: str) -> mav.MAVLink_statustext_message:
-    return mav.MAVLink_statustext_message(mav.MAV_SEVERITY_WARNING, sysid_text[:50].encode("ascii", "replace"))
+def _text(sysid_text: str, severity: int = mav.MAV_SEVERITY_WARNING) -> mav.MAVLink_statustext_message:
+    return mav.MAVLink_statustext_message(severity, sysid_text[:50].encode("ascii", "replace"))
+
+
+def _what(op: Operate) -> str:
+    """A verb as a STATUSTEXT names it (``mode HOLD``, ``arm``, ``goto``)."""
+    r = op.request
+    return f"{r['verb']} {r['mode']}" if "mode" in r else ("disarm" if r.get("armed") is False else str(r["verb"]))
 
 
 class ProxyCore:
@@ -369,7 +393,7 @@ class ProxyCore:
             # A position target in GUIDED (as ArduPilot takes it): a goto; the message has no answer.
             if v.mode == int(RoverMode.GUIDED) and not m.type_mask & _POSITION_IGNORED:
                 t = goto(v.vid, m.lat_int * 1e-7, m.lon_int * 1e-7, self.fleet.to_local)
-                out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s)[1]
+                out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)[1]
                 return out[1:] if isinstance(t, Answer) else out  # a refusal's STATUSTEXT, not its ack
             return []
         if msgid in (mav.MAVLINK_MSG_ID_MISSION_ITEM_INT, mav.MAVLINK_MSG_ID_MISSION_ITEM) and m.current == 2:
@@ -396,8 +420,11 @@ class ProxyCore:
         return self._start(client, v, t, answers, src, now_s)[1]
 
     def _start(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
-               now_s: float) -> tuple[int, list[Datagram]]:
-        """The first answer to a command (its MAV_RESULT) and the messages to send."""
+               now_s: float, asked: bool = True) -> tuple[int, list[Datagram]]:
+        """The first answer to a command (its MAV_RESULT) and the messages to send.
+
+        ``asked`` False: the client sent no command (a guided item, a position target) and
+        waits on no COMMAND_ACK, so none is sent before the final one."""
         if isinstance(t, Answer):
             if t.result == mav.MAV_RESULT_UNSUPPORTED:
                 self.stats.commands_unsupported += 1
@@ -407,12 +434,13 @@ class ProxyCore:
                 if msg is not None:
                     out.append(self._to(client, v.sysid, msg))
             return t.result, out
-        same = [q for q in self.pending if (q.client, q.vid, q.answers) == (client.key, v.vid, answers)]
-        if same:  # the client's retry of a command in flight: it is still in flight
+        key = (client.key, v.vid, answers)
+        same = [q for q in self.pending if (q.client, q.vid, q.answers) == key]
+        # The client's retry of a command in flight is answered again (a stream of position targets
+        # waits for the goto in flight: one goto at a time goes up the radio).
+        if same and (same[0].op == t or not asked):
             self.stats.commands_retried += 1
-            if answers in QUIET_RETRIES:
-                return mav.MAV_RESULT_IN_PROGRESS, []
-            return mav.MAV_RESULT_IN_PROGRESS, [self._ack(client, v, answers, mav.MAV_RESULT_IN_PROGRESS, src)]
+            return self._first(client, v, same[0], src)
         mark = self.fleet.radio_mark(v.vid)
         try:
             self.fleet.command(t.request, now_s)
@@ -420,42 +448,77 @@ class ProxyCore:
             self.stats.commands_refused += 1
             return mav.MAV_RESULT_DENIED, [self._ack(client, v, answers, mav.MAV_RESULT_DENIED, src),
                                            self._to(client, v.sysid, _text(str(exc)))]
-        self.pending.append(Pending(client.key, v.vid, v.sysid, answers, src, t, v.kind == "oceano", mark,
-                                    now_s + self.ack_timeout_s))
-        # No answer yet: the first COMMAND_ACK a client gets is the boat's (or IN_PROGRESS if it
-        # retries first, above). MAVSDK 4.1's mission plugin takes an IN_PROGRESS as the end of
-        # the call ("BUSY") and then crashes on the real answer, so it is not sent unasked.
-        return mav.MAV_RESULT_IN_PROGRESS, []
+        # The same command with other parameters (HOLD, then AUTO) replaces the one in flight.
+        self.pending = [q for q in self.pending if (q.client, q.vid, q.answers) != key]
+        q = Pending(client.key, v.vid, v.sysid, answers, src, t, v.kind == "oceano", mark,
+                    now_s + self.ack_timeout_s, asked=asked, provisional=asked and answers in MODE_CHANGES)
+        self.pending.append(q)
+        if q.provisional:
+            self.stats.commands_provisional += 1
+        result, out = self._first(client, v, q, src)
+        if q.provisional:
+            out.append(self._to(client, v.sysid, _text(f"{_what(t)}: sent, the boat's answer follows",
+                                                       mav.MAV_SEVERITY_INFO)))
+        return result, out
 
-    def _settle(self, now_s: float) -> list[Datagram]:
-        """Final COMMAND_ACKs of the operated commands whose outcome is known."""
+    def _first(self, client: Client, v: VesselView, q: Pending, src: tuple[int, int]) -> tuple[int, list[Datagram]]:
+        """What a command in flight is answered now (first, or again to a retry); see the module docstring."""
+        if not q.asked:
+            return mav.MAV_RESULT_IN_PROGRESS, []
+        if q.provisional:
+            return mav.MAV_RESULT_ACCEPTED, [self._ack(client, v, q.answers, mav.MAV_RESULT_ACCEPTED, src)]
+        self.stats.progress_sent += 1
+        return mav.MAV_RESULT_IN_PROGRESS, [self._ack(client, v, q.answers, mav.MAV_RESULT_IN_PROGRESS, src)]
+
+    def _settle(self, now_s: float, wall_s: float) -> list[Datagram]:
+        """Final answers of the operated commands whose outcome is known; IN_PROGRESS again for the rest."""
         out, still = [], []
         for q in self.pending:
-            result = self._outcome(q, now_s)
+            done = self._outcome(q, now_s)
             client = self.clients.get(q.client)
-            if result is None:
+            v = self._views.get(q.sysid)
+            if done is None:
                 still.append(q)
+                if q.progress_s is None:
+                    q.progress_s = wall_s + PROGRESS_EVERY_S
+                elif wall_s >= q.progress_s and client is not None and v is not None:
+                    q.progress_s = wall_s + PROGRESS_EVERY_S
+                    if q.asked and not q.provisional:
+                        out += self._first(client, v, q, q.src)[1]
                 continue
+            result, why = done
             if result == mav.MAV_RESULT_FAILED:
                 self.stats.commands_failed += 1
-            if client is not None:
-                v = self._views.get(q.sysid)
-                if v is not None:
-                    out.append(self._ack(client, v, q.answers, result, q.src))
+            if client is None or v is None:
+                continue
+            if q.provisional:
+                if result != mav.MAV_RESULT_ACCEPTED:
+                    self.stats.commands_unconfirmed += 1
+                    out.append(self._to(client, v.sysid, _text(f"{_what(q.op)} not done: {why}",
+                                                               mav.MAV_SEVERITY_ERROR)))
+                continue
+            out.append(self._ack(client, v, q.answers, result, q.src))
+            if why is not None and result == mav.MAV_RESULT_FAILED:
+                out.append(self._to(client, v.sysid, _text(f"{_what(q.op)} failed: {why}")))
         self.pending = still
         return out
 
-    def _outcome(self, q: Pending, now_s: float) -> int | None:
+    def _outcome(self, q: Pending, now_s: float) -> tuple[int, str | None] | None:
+        """The final MAV_RESULT of ``q`` and why it is not ACCEPTED, or None while unknown."""
         if q.oceano and q.op.radio_command is not None:
             r = self.fleet.radio_result(q.vid, q.mark, q.op.radio_command)
             if r is not None:
-                return mav.MAV_RESULT_FAILED if r < 0 else r
+                if r < 0:
+                    return mav.MAV_RESULT_FAILED, "uplink retries spent"
+                return r, None if r == mav.MAV_RESULT_ACCEPTED else f"boat answered {r}"
         else:
             v = self._views.get(q.sysid)
             if v is not None and (q.op.mode is None or v.mode == q.op.mode) and (
                     q.op.armed is None or v.armed == q.op.armed):
-                return mav.MAV_RESULT_ACCEPTED
-        return mav.MAV_RESULT_FAILED if now_s >= q.deadline_s else None
+                return mav.MAV_RESULT_ACCEPTED, None
+        if now_s >= q.deadline_s:
+            return mav.MAV_RESULT_FAILED, f"no answer in {self.ack_timeout_s:.0f} s"
+        return None
 
     # ------------------------------------------------------------------ parameters
     def _param(self, client: Client, v: VesselView, m, msgid: int, now_s: float) -> list[Datagram]:
@@ -495,7 +558,7 @@ class ProxyCore:
     def _guided_item(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
         item = MissionItem.from_mavlink(m)
         t = goto(v.vid, item.x * 1e-7, item.y * 1e-7, self.fleet.to_local)
-        first, out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s)
+        first, out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)
         # ArduPilot answers a guided item with a MISSION_ACK, not a COMMAND_ACK: the pending
         # command's final COMMAND_ACK still follows (clients ignore one they did not ask for).
         result = mav.MAV_MISSION_ACCEPTED if first == mav.MAV_RESULT_IN_PROGRESS else mav.MAV_MISSION_ERROR
@@ -576,10 +639,12 @@ class ProxyCore:
     def _refresh(self, now_s: float) -> None:
         self._views = {v.sysid: self._progress(v) for v in self.fleet.views(now_s)}
 
-    def tick(self, now_s: float) -> list[Datagram]:
-        """Telemetry due, mission retries, final acknowledgements."""
+    def tick(self, now_s: float, wall_s: float | None = None) -> list[Datagram]:
+        """Telemetry due, mission retries, IN_PROGRESS repeats and final answers.
+
+        ``wall_s``: the wall clock (s), that clients time their commands by (``now_s`` if None)."""
         self._refresh(now_s)
-        out = self._settle(now_s)
+        out = self._settle(now_s, now_s if wall_s is None else wall_s)
         boot_ms = self._boot_ms(now_s)
         reached = {v.sysid: self._reached(v) for v in self._views.values()}
         by_vid = {v.vid: v for v in self._views.values()}
@@ -593,6 +658,8 @@ class ProxyCore:
                 continue
             due = c.streams.due(now_s)
             for v in self._views.values():
+                if v.lost:  # silent on the endpoint, as the boat is on the radio (see the module docstring)
+                    continue
                 for seq in reached[v.sysid]:
                     out.append(self._to(c, v.sysid, mav.MAVLink_mission_item_reached_message(seq)))
                 for msgid in due:

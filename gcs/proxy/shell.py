@@ -113,7 +113,7 @@ class ProxyEndpoint:
             for key in [k for k in self.core.clients if k not in connected]:
                 self.core.drop(key)
         if self.core.clients:  # nobody to answer: no views to make (a fleet of a thousand costs)
-            self._send(self.core.tick(now_s))
+            self._send(self.core.tick(now_s, wall_s))
 
     def status(self) -> dict:
         v = self.core.verifier

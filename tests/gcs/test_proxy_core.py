@@ -22,11 +22,12 @@ class FakeFleet:
         self.results: list[tuple[int, int]] = []  # the boat's (command, MAV_RESULT) as the radio brings them
         self.refuse: str | None = None
         self.mode = 4
+        self.lost = False
         self.path_state: tuple[int, int, int, bool] | None = None
 
     def views(self, now_s):
-        return [VesselView(2, 2, "oceano", self.mode, False, False, 57.0, 9.9, 0.0, lat_deg=57.0001, lon_deg=9.9001,
-                           vx_mps=1.0, sigma_pos_m=0.2)]
+        return [VesselView(2, 2, "oceano", self.mode, False, self.lost, 57.0, 9.9, 0.0, lat_deg=57.0001,
+                           lon_deg=9.9001, vx_mps=1.0, sigma_pos_m=0.2)]
 
     def command(self, request, now_s):
         if self.refuse:
@@ -126,45 +127,97 @@ def _types_of(msgs) -> list[str]:
     return [m.get_type() for m in msgs]
 
 
-def test_a_mode_is_answered_by_the_boat_alone_and_a_retried_goto_is_told_in_progress() -> None:
+def _acks(msgs) -> list[tuple[int, int]]:
+    return [(m.command, m.result) for m in msgs if m.get_type() == "COMMAND_ACK"]
+
+
+def _texts(msgs) -> list[tuple[int, str]]:
+    return [(m.severity, m.text) for m in msgs if m.get_type() == "STATUSTEXT"]
+
+
+def test_a_mode_change_is_accepted_at_once_and_every_retry_again() -> None:
     fleet, core, enc = _setup()
     core.tick(0.0)
-    hold = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0))
-    assert _msgs(core.receive(CLIENT, hold, 1.0)) == []  # the first answer is to be the boat's
+    set_mode = mav.MAV_CMD_DO_SET_MODE
+    hold = enc.encode(mav.MAVLink_command_long_message(2, 1, set_mode, 0, 1, 4, 0, 0, 0, 0, 0))
+    out = _msgs(core.receive(CLIENT, hold, 1.0))
+    # ACCEPTED at once, never IN_PROGRESS (MAVSDK's mission plugins end a mode change at one, as BUSY).
+    assert _acks(out) == [(set_mode, mav.MAV_RESULT_ACCEPTED)]
+    assert _texts(out) == [(mav.MAV_SEVERITY_INFO, "mode HOLD: sent, the boat's answer follows")]
     assert fleet.requests == [{"verb": "mode", "vessel": 2, "mode": "HOLD"}]
-    assert [m for m in _msgs(core.tick(1.5)) if m.get_type() == "COMMAND_ACK"] == []
-    # The client's retry: still in flight, not run again, and not answered (MAVSDK would end the
-    # call at an IN_PROGRESS, as BUSY).
-    assert _msgs(core.receive(CLIENT, hold, 1.6)) == [] and len(fleet.requests) == 1
-    assert core.stats.commands_retried == 1
-    fleet.results.append((mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_ACCEPTED))
-    acks = [m for m in _msgs(core.tick(2.0)) if m.get_type() == "COMMAND_ACK"]
-    assert [(a.command, a.result) for a in acks] == [(mav.MAV_CMD_DO_SET_MODE, mav.MAV_RESULT_ACCEPTED)]
+    assert _acks(_msgs(core.tick(1.5, 1.5))) == []  # nothing more while the boat is reached
+    # The client's retry (its ack lost): answered the same, the verb not run again.
+    assert _acks(_msgs(core.receive(CLIENT, hold, 1.6))) == [(set_mode, mav.MAV_RESULT_ACCEPTED)]
+    assert len(fleet.requests) == 1 and core.stats.commands_retried == 1 and core.stats.progress_sent == 0
+    # The boat refuses: a STATUSTEXT says so, no late COMMAND_ACK (MAVSDK would end a later mode change with it).
+    fleet.results.append((set_mode, mav.MAV_RESULT_FAILED))
+    out = _msgs(core.tick(2.0, 2.0))
+    assert _acks(out) == [] and _texts(out) == [(mav.MAV_SEVERITY_ERROR, "mode HOLD not done: boat answered 4")]
+    assert core.stats.commands_unconfirmed == 1 and core.pending == []
+    # HOLD, then AUTO before HOLD is confirmed: AUTO is run, not taken for a retry of HOLD.
+    core.receive(CLIENT, hold, 3.0)
+    auto = enc.encode(mav.MAVLink_command_long_message(2, 1, set_mode, 0, 1, 10, 0, 0, 0, 0, 0))
+    assert _acks(_msgs(core.receive(CLIENT, auto, 3.2))) == [(set_mode, mav.MAV_RESULT_ACCEPTED)]
+    assert [r.get("mode") for r in fleet.requests] == ["HOLD", "HOLD", "AUTO"] and len(core.pending) == 1
+
+
+def test_arming_is_in_progress_until_the_boat_answers_and_a_retried_goto_too() -> None:
+    fleet, core, enc = _setup()
+    core.tick(0.0, 100.0)
+    arm_cmd = mav.MAV_CMD_COMPONENT_ARM_DISARM
+    arm = enc.encode(mav.MAVLink_command_long_message(2, 1, arm_cmd, 0, 1, 0, 0, 0, 0, 0, 0))
+    assert _acks(_msgs(core.receive(CLIENT, arm, 1.0))) == [(arm_cmd, mav.MAV_RESULT_IN_PROGRESS)]
+    # Repeated every PROGRESS_EVERY_S of wall time (the GCS clock here runs 2x), under QGC's 1.2 s.
+    walls = [100.0 + 0.05 * k for k in range(1, 61)]
+    repeats = [w for w in walls if _acks(_msgs(core.tick(1.0 + 2 * (w - 100.0), w)))]
+    gaps = np.diff([100.0] + repeats)
+    assert len(repeats) == 5 and gaps.max() < 0.6 and core.stats.progress_sent == 6, repeats
+    assert _acks(_msgs(core.receive(CLIENT, arm, 7.5))) == [(arm_cmd, mav.MAV_RESULT_IN_PROGRESS)]  # a retry
+    assert len(fleet.requests) == 1
+    fleet.results.append((arm_cmd, mav.MAV_RESULT_ACCEPTED))
+    assert _acks(_msgs(core.tick(8.0, 103.1))) == [(arm_cmd, mav.MAV_RESULT_ACCEPTED)]
+    assert _acks(_msgs(core.tick(8.5, 104.0))) == [] and core.pending == []
     goto = enc.encode(mav.MAVLink_command_int_message(2, 1, 0, mav.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, 0,
                                                       570_001_000, 100_000_000, 0))
-    assert [m for m in _msgs(core.receive(CLIENT, goto, 3.0)) if m.get_type() == "COMMAND_ACK"] == []
-    out = [m for m in _msgs(core.receive(CLIENT, goto, 3.6)) if m.get_type() == "COMMAND_ACK"]
-    assert [(m.command, m.result) for m in out] == [(mav.MAV_CMD_DO_REPOSITION, mav.MAV_RESULT_IN_PROGRESS)]
-    assert [r["verb"] for r in fleet.requests] == ["mode", "goto"] and core.stats.commands_retried == 2
+    assert _acks(_msgs(core.receive(CLIENT, goto, 19.0))) == [(mav.MAV_CMD_DO_REPOSITION, mav.MAV_RESULT_IN_PROGRESS)]
+    assert _acks(_msgs(core.receive(CLIENT, goto, 19.6))) == [(mav.MAV_CMD_DO_REPOSITION, mav.MAV_RESULT_IN_PROGRESS)]
+    assert [r["verb"] for r in fleet.requests] == ["arm", "goto"] and core.stats.commands_retried == 2
 
 
-def test_unanswered_commands_fail_and_refused_verbs_are_denied() -> None:
+def test_unanswered_commands_fail_with_the_reason_and_refused_verbs_are_denied() -> None:
     fleet, core, enc = _setup()
     core.tick(0.0)
     arm = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
     core.receive(CLIENT, arm, 1.0)
     fleet.results.append((mav.MAV_CMD_COMPONENT_ARM_DISARM, -1))  # the uplink's retries spent
-    acks = [m for m in _msgs(core.tick(2.0)) if m.get_type() == "COMMAND_ACK"]
-    assert [a.result for a in acks] == [mav.MAV_RESULT_FAILED] and core.stats.commands_failed == 1
+    out = _msgs(core.tick(2.0))
+    assert [r for _, r in _acks(out)] == [mav.MAV_RESULT_FAILED] and core.stats.commands_failed == 1
+    assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "arm failed: uplink retries spent")]
+    start = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert _acks(_msgs(core.receive(CLIENT, start, 2.0))) == [(mav.MAV_CMD_MISSION_START, mav.MAV_RESULT_IN_PROGRESS)]
+    out = _msgs(core.tick(12.0))  # ack_timeout_s (10 s) without the boat's answer
+    assert _acks(out) == [(mav.MAV_CMD_MISSION_START, mav.MAV_RESULT_FAILED)]
+    assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "start failed: no answer in 10 s")]
     fleet.refuse = "vessel 2 is not known"
-    out = _msgs(core.receive(CLIENT, arm, 3.0))
+    out = _msgs(core.receive(CLIENT, arm, 13.0))
     assert _types_of(out) == ["COMMAND_ACK", "STATUSTEXT"] and out[0].result == mav.MAV_RESULT_DENIED
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
-        2, 1, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 3, 0, 0, 0, 0, 0)), 3.0))
+        2, 1, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 3, 0, 0, 0, 0, 0)), 13.0))
     assert out[0].result == mav.MAV_RESULT_UNSUPPORTED
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
-        2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 0, 0, 0, 0, 0, 0)), 3.0))  # MANUAL: not a mode the GCS flies
+        2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 0, 0, 0, 0, 0, 0)), 13.0))  # MANUAL: not a mode the GCS flies
     assert out[0].result == mav.MAV_RESULT_DENIED
+
+
+def test_a_lost_vessel_sends_nothing_until_it_is_found() -> None:
+    fleet, core, enc = _setup()
+    assert "HEARTBEAT" in _types(core.tick(0.0))
+    fleet.lost = True
+    silent = [t for k in range(1, 31) for t in _types(core.tick(0.1 * k))]
+    assert silent == []  # no HEARTBEAT (ground stations judge the link by them), no frozen position
+    fleet.lost = False
+    back = [t for k in range(31, 42) for t in _types(core.tick(0.1 * k))]  # a second of ticks
+    assert "HEARTBEAT" in back and "GLOBAL_POSITION_INT" in back
 
 
 def test_a_reposition_is_a_goto_verb_in_the_local_frame() -> None:
