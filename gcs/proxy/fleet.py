@@ -36,8 +36,10 @@ class CoreFleet:
         for v in core.vessels.values():
             if v.network != self.network:
                 continue
+            rec = core.registry.vessels.get(v.vid)
             base = dict(vid=v.vid, sysid=v.sysid, kind=v.kind, mode=v.mode, armed=v.armed, lost=core.is_lost(v.vid),
-                        home_lat_deg=origin.lat_deg, home_lon_deg=origin.lon_deg, home_alt_m=origin.alt_m)
+                        home_lat_deg=origin.lat_deg, home_lon_deg=origin.lon_deg, home_alt_m=origin.alt_m,
+                        link_loss=rec.loss if rec else 0.0, frames_missing=rec.seq_lost if rec else 0)
             if v.fused is not None:
                 p = core.state_payload(v)
                 base.update(lat_deg=p["lat_deg"], lon_deg=p["lon_deg"], vx_mps=p["vx_mps"], vy_mps=p["vy_mps"],

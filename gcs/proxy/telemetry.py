@@ -64,6 +64,8 @@ class VesselView:
     mission_total: int = 0
     mission_started: bool = False
     mission_complete: bool = False
+    link_loss: float = 0.0  # fraction of the boat's frames missing by sequence number (the GCS's registry)
+    frames_missing: int = 0  # how many, since it was first heard
 
     @property
     def speed_mps(self) -> float:
@@ -100,7 +102,10 @@ def heartbeat(v: VesselView) -> mav.MAVLink_heartbeat_message:
 def sys_status(v: VesselView) -> mav.MAVLink_sys_status_message:
     healthy = SENSORS if (v.lat_deg is not None and not v.lost) else SENSORS & ~_NEED_FIX
     # Battery unknown: voltage UINT16_MAX, current -1, remaining -1 (MAVLink's "not known").
-    return mav.MAVLink_sys_status_message(SENSORS, SENSORS, healthy, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
+    # The drop rate is the radio link's as the GCS counts it (c%: 1 = 0.01 %), not the endpoint's.
+    drop_cpct = min(10000, max(0, round(v.link_loss * 10000)))
+    return mav.MAVLink_sys_status_message(SENSORS, SENSORS, healthy, 0, 65535, -1, -1, drop_cpct,
+                                          min(65535, max(0, v.frames_missing)), 0, 0, 0, 0)
 
 
 def global_position_int(v: VesselView, boot_ms: int) -> mav.MAVLink_global_position_int_message:

@@ -27,7 +27,7 @@ class FakeFleet:
 
     def views(self, now_s):
         return [VesselView(2, 2, "oceano", self.mode, False, self.lost, 57.0, 9.9, 0.0, lat_deg=57.0001,
-                           lon_deg=9.9001, vx_mps=1.0, sigma_pos_m=0.2)]
+                           lon_deg=9.9001, vx_mps=1.0, sigma_pos_m=0.2, link_loss=0.0512, frames_missing=12)]
 
     def command(self, request, now_s):
         if self.refuse:
@@ -209,9 +209,12 @@ def test_unanswered_commands_fail_with_the_reason_and_refused_verbs_are_denied()
     assert out[0].result == mav.MAV_RESULT_DENIED
 
 
-def test_a_lost_vessel_sends_nothing_until_it_is_found() -> None:
+def test_a_lost_vessel_sends_nothing_until_it_is_found_and_drop_rates_are_the_radio_link_s() -> None:
     fleet, core, enc = _setup()
-    assert "HEARTBEAT" in _types(core.tick(0.0))
+    first = _msgs(core.tick(0.0))
+    assert "HEARTBEAT" in _types_of(first)
+    sys_status = next(m for m in first if m.get_type() == "SYS_STATUS")
+    assert (sys_status.drop_rate_comm, sys_status.errors_comm) == (512, 12)  # c%: 5.12 % of the boat's frames
     fleet.lost = True
     silent = [t for k in range(1, 31) for t in _types(core.tick(0.1 * k))]
     assert silent == []  # no HEARTBEAT (ground stations judge the link by them), no frozen position
