@@ -18,19 +18,20 @@ as the Zenoh ``command`` queryable): a refused verb is DENIED at once; an accept
 answered at once, in the way each stock client keeps waiting on (MAVSDK's
 ``mavlink_command_sender.cpp`` and QGroundControl's ``MavCommandQueue.cc`` were read for it):
 
-* Arming, MISSION_START, DO_REPOSITION, RTL: IN_PROGRESS at once, again every
-  :data:`PROGRESS_EVERY_S` of wall time and to every retry, then the final result: the boat's
-  own COMMAND_ACK as the radio brought it back, or FAILED with a STATUSTEXT saying why (the
-  uplink's retries spent, or no answer in ``ack_timeout_s``). MAVSDK restarts a 3 s timeout at
-  each IN_PROGRESS and QGroundControl its 1.2 s one (without retrying), so neither gives up
-  while the boat is being reached.
-* Mode changes (DO_SET_MODE, SET_MODE: :data:`MODE_CHANGES`): ACCEPTED at once (and to every
-  retry) with a STATUSTEXT that the boat's answer follows, since MAVSDK's mission plugins end a
-  mode change at an IN_PROGRESS (``start_mission`` and ``pause_mission`` read it as BUSY, then
-  crash setting their result again on the real answer) and its action plugin arms from AUTO
-  after one. If the boat then refuses it or never confirms, a STATUSTEXT (severity ERROR) says
-  so; no late COMMAND_ACK is sent, as MAVSDK matches an ack by command id alone and would end
-  a later call of the same command with it. The HEARTBEAT shows the mode the boat reports.
+* Arming, DO_REPOSITION, RTL: IN_PROGRESS at once, again every :data:`PROGRESS_EVERY_S` of
+  wall time and to every retry, then the final result: the boat's own COMMAND_ACK as the radio
+  brought it back, or FAILED with a STATUSTEXT saying why (the uplink's retries spent, or no
+  answer in ``ack_timeout_s``). MAVSDK restarts a 3 s timeout at each IN_PROGRESS (and its
+  action plugin waits on past them) and QGroundControl its 1.2 s one (without retrying), so
+  neither gives up while the boat is being reached.
+* Mode changes (DO_SET_MODE, SET_MODE) and MISSION_START (:data:`PROVISIONAL`): ACCEPTED at
+  once (and to every retry) with a STATUSTEXT that the boat's answer follows. MAVSDK 4.1's
+  ``mission_raw.start_mission`` (DO_SET_MODE AUTO, then MISSION_START) and ``pause_mission``
+  end at an IN_PROGRESS as BUSY, then crash setting their result again on the real answer, and
+  its ``action.arm`` from AUTO arms after one. If the boat then refuses or never confirms, a
+  STATUSTEXT (severity ERROR) says so; no late COMMAND_ACK is sent, as MAVSDK matches an ack
+  by command id alone and would end a later call of that command with it. The HEARTBEAT shows
+  the mode the boat reports.
 
 An uploaded mission becomes waypoints for the planner (verb ``assign``, its MISSION_ACK at once):
 the GCS plans the Euler-spiral path and uplinks it in windows; MISSION_CURRENT and
@@ -86,8 +87,8 @@ class Fleet(Protocol):
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]: ...
     def params(self, vid: int) -> tuple[Param, ...]: ...
 
-#: Answered ACCEPTED at once, never IN_PROGRESS (DO_SET_MODE and SET_MODE's message id): see the module docstring.
-MODE_CHANGES = frozenset({mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE})
+#: Answered ACCEPTED at once, never IN_PROGRESS (SET_MODE by its message id): see the module docstring.
+PROVISIONAL = frozenset({mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_CMD_MISSION_START})
 
 
 @dataclass(frozen=True)
@@ -206,7 +207,7 @@ class Pending:
     mark: int
     deadline_s: float
     asked: bool = True  # the client asked by a command and waits on a COMMAND_ACK (not a guided item)
-    provisional: bool = False  # answered ACCEPTED before the boat's answer (a mode change)
+    provisional: bool = False  # answered ACCEPTED before the boat's answer (:data:`PROVISIONAL`)
     progress_s: float | None = None  # wall s of the next IN_PROGRESS (None: set at the next tick)
 
 
@@ -235,7 +236,7 @@ class ProxyStats:
     commands_unsupported: int = 0
     commands_retried: int = 0  # a client's retry of a command in flight (answered again)
     commands_failed: int = 0  # no answer from the boat in time, or the retries spent
-    commands_provisional: int = 0  # mode changes answered ACCEPTED before the boat's answer
+    commands_provisional: int = 0  # mode changes and starts answered ACCEPTED before the boat's answer
     commands_unconfirmed: int = 0  # of those, the boat refused or never confirmed (a STATUSTEXT said so)
     progress_sent: int = 0  # IN_PROGRESS answers, first, repeated and to retries
     missions_uploaded: int = 0
@@ -451,7 +452,7 @@ class ProxyCore:
         # The same command with other parameters (HOLD, then AUTO) replaces the one in flight.
         self.pending = [q for q in self.pending if (q.client, q.vid, q.answers) != key]
         q = Pending(client.key, v.vid, v.sysid, answers, src, t, v.kind == "oceano", mark,
-                    now_s + self.ack_timeout_s, asked=asked, provisional=asked and answers in MODE_CHANGES)
+                    now_s + self.ack_timeout_s, asked=asked, provisional=asked and answers in PROVISIONAL)
         self.pending.append(q)
         if q.provisional:
             self.stats.commands_provisional += 1

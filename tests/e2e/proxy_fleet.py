@@ -1,8 +1,10 @@
 """A fleet behind the emulated radio with the GCS's MAVLink vehicle proxy, as real processes.
 
 ``oceano gcs`` (no Zenoh, tlog, the proxy on a ``udpin`` endpoint), ``oceano link`` (the radio
-relay, lossless so the checks are deterministic), ``oceano sim`` with two SITL boats; all sped
-up ``SPEED`` times on every clock, the radio baud with them. With ``signing`` the fleet signs
+relay, lossless so the checks are deterministic, or losing ``loss`` of the frames at random
+with a fixed seed), ``oceano sim`` with two SITL boats; all sped up ``SPEED`` times on every
+clock (or ``speed``: 1 is wall-clock time, as a ground station meets a fleet), the radio baud
+with them. With ``signing`` the fleet signs
 (``fleet.key``: the GCS's uplink, the boats' telemetry) and the proxy takes only what is signed
 with the operators' own key (``operators.key``, ``--mavlink-out-key``). The GCS writes its exit
 summary (with the proxy's counters) to ``gcs-summary.json``.
@@ -37,7 +39,8 @@ class ProxyFleet:
 
 
 @contextlib.contextmanager
-def proxy_fleet(out: Path, boats: int = 2, speed: float = SPEED, signing: bool = False) -> Iterator[ProxyFleet]:
+def proxy_fleet(out: Path, boats: int = 2, speed: float = SPEED, signing: bool = False,
+                loss: float = 0.0) -> Iterator[ProxyFleet]:
     gcs_port, boats_port, proxy_port = free_udp_port(), free_udp_port(), free_udp_port()
     gcs_keys, sim_keys, keys = [], [], {}
     if signing:
@@ -52,7 +55,8 @@ def proxy_fleet(out: Path, boats: int = 2, speed: float = SPEED, signing: bool =
                                  "--states-out", str(out / "states.jsonl"), "--summary-out",
                                  str(out / "gcs-summary.json"), "--time-scale", str(speed), "-v", *gcs_keys])
         procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                                  f"udpout:127.0.0.1:{gcs_port}", "--speed", str(speed), "--loss", "0"])
+                                  f"udpout:127.0.0.1:{gcs_port}", "--speed", str(speed), "--loss", str(loss),
+                                  "--seed", "1"])
         procs.start("sim", PY + ["sim", "--boats", str(boats), "--gcs", f"udpout:127.0.0.1:{boats_port}",
                                  "--speed", str(speed), "--gcs-timeout", "60", *sim_keys])
         yield ProxyFleet(proxy_port, out, procs, **keys)

@@ -193,19 +193,25 @@ def test_unanswered_commands_fail_with_the_reason_and_refused_verbs_are_denied()
     out = _msgs(core.tick(2.0))
     assert [r for _, r in _acks(out)] == [mav.MAV_RESULT_FAILED] and core.stats.commands_failed == 1
     assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "arm failed: uplink retries spent")]
-    start = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
-    assert _acks(_msgs(core.receive(CLIENT, start, 2.0))) == [(mav.MAV_CMD_MISSION_START, mav.MAV_RESULT_IN_PROGRESS)]
+    rtl = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert _acks(_msgs(core.receive(CLIENT, rtl, 2.0))) == [(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, mav.MAV_RESULT_IN_PROGRESS)]
     out = _msgs(core.tick(12.0))  # ack_timeout_s (10 s) without the boat's answer
-    assert _acks(out) == [(mav.MAV_CMD_MISSION_START, mav.MAV_RESULT_FAILED)]
-    assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "start failed: no answer in 10 s")]
+    assert _acks(out) == [(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, mav.MAV_RESULT_FAILED)]
+    assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "mode RTL failed: no answer in 10 s")]
+    # MISSION_START is answered as a mode change is (MAVSDK's start_mission reads IN_PROGRESS as BUSY);
+    # the boat never confirms it: a STATUSTEXT says so.
+    start = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert _acks(_msgs(core.receive(CLIENT, start, 12.0))) == [(mav.MAV_CMD_MISSION_START, mav.MAV_RESULT_ACCEPTED)]
+    out = _msgs(core.tick(23.0))
+    assert _acks(out) == [] and _texts(out) == [(mav.MAV_SEVERITY_ERROR, "start not done: no answer in 10 s")]
     fleet.refuse = "vessel 2 is not known"
-    out = _msgs(core.receive(CLIENT, arm, 13.0))
+    out = _msgs(core.receive(CLIENT, arm, 23.0))
     assert _types_of(out) == ["COMMAND_ACK", "STATUSTEXT"] and out[0].result == mav.MAV_RESULT_DENIED
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
-        2, 1, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 3, 0, 0, 0, 0, 0)), 13.0))
+        2, 1, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 3, 0, 0, 0, 0, 0)), 23.0))
     assert out[0].result == mav.MAV_RESULT_UNSUPPORTED
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
-        2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 0, 0, 0, 0, 0, 0)), 13.0))  # MANUAL: not a mode the GCS flies
+        2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 0, 0, 0, 0, 0, 0)), 23.0))  # MANUAL: not a mode the GCS flies
     assert out[0].result == mav.MAV_RESULT_DENIED
 
 
