@@ -5,7 +5,8 @@ what the proxy does with it: :class:`Answer` (answered by the GCS at once: a MAV
 messages asked for) or :class:`Operate` (an operator verb of :mod:`gcs.core.commands`, so the
 same table that validates the Zenoh ``command`` queryable decides; the command is then
 acknowledged IN_PROGRESS and finally with the boat's result, see :mod:`gcs.proxy.core`).
-Mode numbers are ArduPilot Rover's (:class:`dialect.modes.RoverMode`).
+Mode numbers are ArduPilot Rover's (:class:`dialect.modes.RoverMode`). :func:`satisfied` says
+when a vessel already shows what an :class:`Operate` asks, so that nothing need go up the radio.
 """
 
 from __future__ import annotations
@@ -42,6 +43,20 @@ class Operate:
 
 
 Translation = Answer | Operate
+#: Verbs that only set a state the vessel reports (mode, arming): met when it shows that state.
+STATE_VERBS = frozenset({"mode", "arm", "start"})
+
+
+def satisfied(v: VesselView, op: Operate, in_flight: list[Operate]) -> bool:
+    """Whether ``v`` already shows what ``op`` asks and no operation ``in_flight`` for it may change that.
+
+    ArduPilot answers an arm of an armed vehicle, or a change to its own mode, ACCEPTED at once:
+    so does the proxy, instead of a radio round trip (2-3 s at 9.6 kbps) queued behind others."""
+    if op.request["verb"] not in STATE_VERBS:
+        return False
+    if op.mode is not None and (v.mode != op.mode or any(o.mode is not None for o in in_flight)):
+        return False
+    return op.armed is None or (v.armed == op.armed and not any(o.armed is not None for o in in_flight))
 ToLocal = Callable[[float, float], tuple[float, float]]
 
 
@@ -83,6 +98,8 @@ def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, t
     if command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
         return _mode(vid, int(RoverMode.RTL))
     if command == mav.MAV_CMD_MISSION_START:
+        if v.armed:  # "start" is arm, then AUTO: one radio command, not two, when armed already
+            return _mode(vid, int(RoverMode.AUTO))
         return Operate({"verb": "start", "vessel": vid}, mode=int(RoverMode.AUTO), armed=True,
                        radio_command=mav.MAV_CMD_DO_SET_MODE)
     if command == mav.MAV_CMD_DO_REPOSITION:
@@ -106,4 +123,4 @@ def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, t
     return Answer(mav.MAV_RESULT_UNSUPPORTED)
 
 
-__all__ = ["Answer", "MODES", "Operate", "Translation", "goto", "set_mode", "translate"]
+__all__ = ["Answer", "MODES", "Operate", "STATE_VERBS", "Translation", "goto", "satisfied", "set_mode", "translate"]

@@ -60,7 +60,7 @@ from simulator.vehicle.missions import Reply as MissionReply
 
 from ..errors import CommandError
 from . import params as prm
-from .commands import Answer, Operate, goto, set_mode, translate
+from .commands import Answer, Operate, goto, satisfied, set_mode, translate
 from .params import Param
 from .streams import ClientStreams
 from .telemetry import VesselView, build
@@ -236,6 +236,7 @@ class ProxyStats:
     commands_unsupported: int = 0
     commands_retried: int = 0  # a client's retry of a command in flight (answered again)
     commands_failed: int = 0  # no answer from the boat in time, or the retries spent
+    commands_satisfied: int = 0  # the vessel showed what was asked already: ACCEPTED, nothing sent
     commands_provisional: int = 0  # mode changes and starts answered ACCEPTED before the boat's answer
     commands_unconfirmed: int = 0  # of those, the boat refused or never confirmed (a STATUSTEXT said so)
     progress_sent: int = 0  # IN_PROGRESS answers, first, repeated and to retries
@@ -442,9 +443,17 @@ class ProxyCore:
         if same and (same[0].op == t or not asked):
             self.stats.commands_retried += 1
             return self._first(client, v, same[0], src)
-        mark = self.fleet.radio_mark(v.vid)
+        others = [q for q in self.pending if q.vid == v.vid]
+        twin = next((q for q in others if q.op.request == t.request), None)  # the same verb in flight
+        if twin is None and satisfied(v, t, [q.op for q in others]):
+            self.stats.commands_satisfied += 1
+            return mav.MAV_RESULT_ACCEPTED, [self._ack(client, v, answers, mav.MAV_RESULT_ACCEPTED, src)]
+        # A verb in flight (DO_SET_MODE AUTO, then MISSION_START) goes up the radio once: this
+        # command waits on the same answer of the boat.
+        mark = twin.mark if twin is not None else self.fleet.radio_mark(v.vid)
         try:
-            self.fleet.command(t.request, now_s)
+            if twin is None:
+                self.fleet.command(t.request, now_s)
         except CommandError as exc:
             self.stats.commands_refused += 1
             return mav.MAV_RESULT_DENIED, [self._ack(client, v, answers, mav.MAV_RESULT_DENIED, src),

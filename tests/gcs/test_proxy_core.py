@@ -23,10 +23,11 @@ class FakeFleet:
         self.refuse: str | None = None
         self.mode = 4
         self.lost = False
+        self.armed = False
         self.path_state: tuple[int, int, int, bool] | None = None
 
     def views(self, now_s):
-        return [VesselView(2, 2, "oceano", self.mode, False, self.lost, 57.0, 9.9, 0.0, lat_deg=57.0001,
+        return [VesselView(2, 2, "oceano", self.mode, self.armed, self.lost, 57.0, 9.9, 0.0, lat_deg=57.0001,
                            lon_deg=9.9001, vx_mps=1.0, sigma_pos_m=0.2, link_loss=0.0512, frames_missing=12)]
 
     def command(self, request, now_s):
@@ -140,6 +141,11 @@ def test_a_mode_change_is_accepted_at_once_and_every_retry_again() -> None:
     core.tick(0.0)
     set_mode = mav.MAV_CMD_DO_SET_MODE
     hold = enc.encode(mav.MAVLink_command_long_message(2, 1, set_mode, 0, 1, 4, 0, 0, 0, 0, 0))
+    # In HOLD already: ACCEPTED, and nothing goes up the radio (as ArduPilot answers its own mode).
+    assert _acks(_msgs(core.receive(CLIENT, hold, 0.5))) == [(set_mode, mav.MAV_RESULT_ACCEPTED)]
+    assert fleet.requests == [] and core.stats.commands_satisfied == 1 and core.pending == []
+    fleet.mode = 10  # AUTO
+    core.tick(0.6)
     out = _msgs(core.receive(CLIENT, hold, 1.0))
     # ACCEPTED at once, never IN_PROGRESS (MAVSDK's mission plugins end a mode change at one, as BUSY).
     assert _acks(out) == [(set_mode, mav.MAV_RESULT_ACCEPTED)]
@@ -159,6 +165,14 @@ def test_a_mode_change_is_accepted_at_once_and_every_retry_again() -> None:
     auto = enc.encode(mav.MAVLink_command_long_message(2, 1, set_mode, 0, 1, 10, 0, 0, 0, 0, 0))
     assert _acks(_msgs(core.receive(CLIENT, auto, 3.2))) == [(set_mode, mav.MAV_RESULT_ACCEPTED)]
     assert [r.get("mode") for r in fleet.requests] == ["HOLD", "HOLD", "AUTO"] and len(core.pending) == 1
+    # MISSION_START of an armed vessel with AUTO in flight: the same verb, not sent up the radio again.
+    fleet.armed = True
+    core.tick(3.3)
+    start = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
+    assert _acks(_msgs(core.receive(CLIENT, start, 3.4))) == [(mav.MAV_CMD_MISSION_START, mav.MAV_RESULT_ACCEPTED)]
+    assert len(fleet.requests) == 3 and len(core.pending) == 2
+    fleet.results.append((set_mode, mav.MAV_RESULT_ACCEPTED))  # the boat's one answer ends both
+    assert _texts(_msgs(core.tick(4.0))) == [] and core.pending == []
 
 
 def test_arming_is_in_progress_until_the_boat_answers_and_a_retried_goto_too() -> None:
@@ -295,6 +309,7 @@ def test_with_a_key_only_signed_frames_change_anything_and_unsigned_clients_may_
     key = bytes(range(32))
     wall = [1_800_000_000.0]
     fleet = FakeFleet()
+    fleet.mode = 10  # AUTO: a HOLD is a change to send
     core = ProxyCore(fleet, signing=ProxySigning(key, read_only_unsigned=True, clock=lambda: wall[0]))
     signed_client, reader = ("10.0.0.1", 1), ("10.0.0.2", 2)
     core.add_client(signed_client, 0.0)
