@@ -208,9 +208,10 @@ def test_unanswered_commands_fail_with_the_reason_and_refused_verbs_are_denied()
     assert [r for _, r in _acks(out)] == [mav.MAV_RESULT_FAILED] and core.stats.commands_failed == 1
     assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "arm failed: uplink retries spent")]
     rtl = enc.encode(mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0))
-    assert _acks(_msgs(core.receive(CLIENT, rtl, 2.0))) == [(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, mav.MAV_RESULT_IN_PROGRESS)]
+    rtl_cmd = mav.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    assert _acks(_msgs(core.receive(CLIENT, rtl, 2.0))) == [(rtl_cmd, mav.MAV_RESULT_IN_PROGRESS)]
     out = _msgs(core.tick(12.0))  # ack_timeout_s (10 s) without the boat's answer
-    assert _acks(out) == [(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, mav.MAV_RESULT_FAILED)]
+    assert _acks(out) == [(rtl_cmd, mav.MAV_RESULT_FAILED)]
     assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "mode RTL failed: no answer in 10 s")]
     # MISSION_START is answered as a mode change is (MAVSDK's start_mission reads IN_PROGRESS as BUSY);
     # the boat never confirms it: a STATUSTEXT says so.
