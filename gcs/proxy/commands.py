@@ -43,6 +43,12 @@ class Operate:
 
 
 Translation = Answer | Operate
+
+
+def op_name(op: Operate) -> str:
+    """A verb as a STATUSTEXT names it (``mode HOLD``, ``arm``, ``disarm``, ``goto``)."""
+    r = op.request
+    return f"{r['verb']} {r['mode']}" if "mode" in r else ("disarm" if r.get("armed") is False else str(r["verb"]))
 #: Verbs that only set a state the vessel reports (mode, arming): met when it shows that state.
 STATE_VERBS = frozenset({"mode", "arm", "start"})
 
@@ -123,4 +129,4 @@ def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, t
     return Answer(mav.MAV_RESULT_UNSUPPORTED)
 
 
-__all__ = ["Answer", "MODES", "Operate", "STATE_VERBS", "Translation", "goto", "satisfied", "set_mode", "translate"]
+__all__ = ["Answer", "MODES", "Operate", "STATE_VERBS", "Translation", "goto", "op_name", "satisfied", "set_mode", "translate"]

@@ -60,7 +60,7 @@ from simulator.vehicle.missions import Reply as MissionReply
 
 from ..errors import CommandError
 from . import params as prm
-from .commands import Answer, Operate, goto, satisfied, set_mode, translate
+from .commands import Answer, Operate, goto, op_name, satisfied, set_mode, translate
 from .params import Param
 from .streams import ClientStreams
 from .telemetry import VesselView, build
@@ -250,12 +250,6 @@ class ProxyStats:
 
 def _text(sysid_text: str, severity: int = mav.MAV_SEVERITY_WARNING) -> mav.MAVLink_statustext_message:
     return mav.MAVLink_statustext_message(severity, sysid_text[:50].encode("ascii", "replace"))
-
-
-def _what(op: Operate) -> str:
-    """A verb as a STATUSTEXT names it (``mode HOLD``, ``arm``, ``goto``)."""
-    r = op.request
-    return f"{r['verb']} {r['mode']}" if "mode" in r else ("disarm" if r.get("armed") is False else str(r["verb"]))
 
 
 class ProxyCore:
@@ -467,7 +461,7 @@ class ProxyCore:
             self.stats.commands_provisional += 1
         result, out = self._first(client, v, q, src)
         if q.provisional:
-            out.append(self._to(client, v.sysid, _text(f"{_what(t)}: sent, the boat's answer follows",
+            out.append(self._to(client, v.sysid, _text(f"{op_name(t)}: sent, the boat's answer follows",
                                                        mav.MAV_SEVERITY_INFO)))
         return result, out
 
@@ -504,12 +498,12 @@ class ProxyCore:
             if q.provisional:
                 if result != mav.MAV_RESULT_ACCEPTED:
                     self.stats.commands_unconfirmed += 1
-                    out.append(self._to(client, v.sysid, _text(f"{_what(q.op)} not done: {why}",
+                    out.append(self._to(client, v.sysid, _text(f"{op_name(q.op)} not done: {why}",
                                                                mav.MAV_SEVERITY_ERROR)))
                 continue
             out.append(self._ack(client, v, q.answers, result, q.src))
             if why is not None and result == mav.MAV_RESULT_FAILED:
-                out.append(self._to(client, v.sysid, _text(f"{_what(q.op)} failed: {why}")))
+                out.append(self._to(client, v.sysid, _text(f"{op_name(q.op)} failed: {why}")))
         self.pending = still
         return out
 
