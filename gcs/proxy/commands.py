@@ -43,14 +43,15 @@ class Operate:
 
 
 Translation = Answer | Operate
+ToLocal = Callable[[float, float], tuple[float, float]]
+#: Verbs that only set a state the vessel reports (mode, arming): met when it shows that state.
+STATE_VERBS = frozenset({"mode", "arm", "start"})
 
 
 def op_name(op: Operate) -> str:
     """A verb as a STATUSTEXT names it (``mode HOLD``, ``arm``, ``disarm``, ``goto``)."""
     r = op.request
     return f"{r['verb']} {r['mode']}" if "mode" in r else ("disarm" if r.get("armed") is False else str(r["verb"]))
-#: Verbs that only set a state the vessel reports (mode, arming): met when it shows that state.
-STATE_VERBS = frozenset({"mode", "arm", "start"})
 
 
 def satisfied(v: VesselView, op: Operate, in_flight: list[Operate]) -> bool:
@@ -63,7 +64,6 @@ def satisfied(v: VesselView, op: Operate, in_flight: list[Operate]) -> bool:
     if op.mode is not None and (v.mode != op.mode or any(o.mode is not None for o in in_flight)):
         return False
     return op.armed is None or (v.armed == op.armed and not any(o.armed is not None for o in in_flight))
-ToLocal = Callable[[float, float], tuple[float, float]]
 
 
 def _mode(vid: int, custom_mode: int) -> Translation:
