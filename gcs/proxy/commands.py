@@ -3,8 +3,9 @@
 :func:`translate` maps one COMMAND_LONG / COMMAND_INT / SET_MODE (or a guided MISSION_ITEM) to
 what the proxy does with it: :class:`Answer` (answered by the GCS at once: a MAV_RESULT and the
 messages asked for) or :class:`Operate` (an operator verb of :mod:`gcs.core.commands`, so the
-same table that validates the Zenoh ``command`` queryable decides; the command is then
-acknowledged IN_PROGRESS and finally with the boat's result, see :mod:`gcs.proxy.core`).
+same table that validates the Zenoh ``command`` queryable decides; how the command is then
+answered, IN_PROGRESS until the boat's result or a mode change ACCEPTED at once, is in
+:mod:`gcs.proxy.core`).
 Mode numbers are ArduPilot Rover's (:class:`dialect.modes.RoverMode`). :func:`satisfied` says
 when a vessel already shows what an :class:`Operate` asks, so that nothing need go up the radio.
 """
