@@ -115,6 +115,8 @@ def test_mavsdk_commands_succeed_at_wall_speed_over_a_lossy_radio_and_a_killed_f
     slowest = max(calls, key=lambda c: c[2])
     print(f"calls: {len(calls)}, slowest {slowest[1]} of boat {slowest[0]}: {slowest[2]:.2f} s")
     assert sorted(lost_at) == [1, 2] and all(t > killed for t in lost_at.values())
+    print("last HEARTBEAT after the GCS's 'lost': "
+          + ", ".join(f"vessel {k} {last_hb.get(k, float('nan')) - t:+.2f} s" for k, t in sorted(lost_at.items())))
     for sysid in (1, 2):
         assert sysid in last_hb, f"no HEARTBEAT of {sysid} heard at all"
         assert last_hb[sysid] - lost_at[sysid] < 5.0, (sysid, last_hb[sysid] - lost_at[sysid])
