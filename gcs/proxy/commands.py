@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
 
+from .habits import PROTOCOL_VERSION_ID
 from .telemetry import BUILDERS, VesselView
 
 #: The modes a client may ask for (others are DENIED): what the boats fly.
@@ -93,16 +94,14 @@ def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, t
     if command == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
         return Answer(mav.MAV_RESULT_ACCEPTED, (mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,))
     if command == mav.MAV_CMD_REQUEST_PROTOCOL_VERSION:
-        # PROTOCOL_VERSION is in no dialect pymavlink generates (ours included): a prompt refusal,
-        # so the client falls back to MAVLink 2 by the frames it sees instead of waiting.
-        return Answer(mav.MAV_RESULT_UNSUPPORTED)
+        return Answer(mav.MAV_RESULT_ACCEPTED, (PROTOCOL_VERSION_ID,))  # built by gcs.proxy.habits
     if command == mav.MAV_CMD_REQUEST_MESSAGE:
         msgid = int(p[0]) if math.isfinite(p[0]) else -1
         if msgid in BUILDERS:
             return Answer(mav.MAV_RESULT_ACCEPTED, (msgid,))
         return Answer(mav.MAV_RESULT_UNSUPPORTED)
-    # DO_CHANGE_SPEED and the rest: the radio carries no such command to an oceano boat, and the
-    # GCS plans speeds itself; refused as unsupported rather than pretended.
+    # The rest: the radio carries no such command to an oceano boat; refused as unsupported
+    # rather than pretended (DO_CHANGE_SPEED is answered by the core, see gcs.proxy.habits).
     return Answer(mav.MAV_RESULT_UNSUPPORTED)
 
 

@@ -24,7 +24,8 @@ MAVSDK ends those calls at an IN_PROGRESS (``mission_raw.start_mission`` reads i
 its mission plugin crashes on the real answer after it): the boat's COMMAND_ACK is their
 first and only answer. An uploaded mission becomes waypoints for the
 planner (verb ``assign``): the GCS plans the Euler-spiral path and uplinks it in windows;
-MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it.
+MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it, and at its end the
+GCS switches the boat to HOLD (ArduPilot Rover's MIS_DONE_BEHAVE 0; :mod:`gcs.proxy.habits`).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ from simulator.vehicle.missions import Reply as MissionReply
 from ..errors import CommandError
 from . import params as prm
 from .commands import Answer, Operate, goto, set_mode, translate
+from .habits import change_speed, ends_in_hold
 from .params import Param
 from .streams import ClientStreams
 from .telemetry import VesselView, build
@@ -204,6 +206,7 @@ class Session:
     marks: list[int] = field(default_factory=list)  # their sub-waypoint indices on the path
     path_id: int | None = None
     reached: int = 0  # nav items reported reached
+    held_path_id: int | None = None  # the mission path whose end the GCS answered with HOLD
     client: Hashable = None  # who spoke the mission protocol last (an upload's re-requests go there)
 
 
@@ -222,7 +225,10 @@ class ProxyStats:
     commands_failed: int = 0  # no answer from the boat in time, or the retries spent
     missions_uploaded: int = 0
     missions_refused: int = 0
-    params_refused: int = 0
+    missions_held: int = 0  # an uploaded mission ended in AUTO: the GCS switched the boat to HOLD
+    speeds_refused: int = 0  # DO_CHANGE_SPEED to another speed than the planned one: DENIED
+    params_refused: int = 0  # a PARAM_SET refused (read-only, or a value the verb refused)
+    params_unknown: int = 0  # a PARAM_SET or PARAM_REQUEST_READ of a parameter not in the table
     ftp_naks: int = 0
     unsigned_refused: int = 0  # with signing: an unsigned frame that asked for a change, dropped
     bad_signatures: int = 0  # signed with another key, replayed, or from the future
@@ -362,7 +368,7 @@ class ProxyCore:
                                  mav.MAVLINK_MSG_ID_SET_MODE, src, now_s)
         if msgid in (mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
                      mav.MAVLINK_MSG_ID_PARAM_SET):
-            return self._param(client, v, m, msgid, now_s)
+            return self._param(client, v, m, msgid, src, now_s)
         if msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
             return [self._ftp_nak(client, v, m, src)]
         if msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
@@ -389,6 +395,8 @@ class ProxyCore:
         if command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             msgid = int(p[0]) if math.isfinite(p[0]) else -1
             return [self._ack(client, v, command, client.streams.set_interval(msgid, p[1]), src)]
+        if command == mav.MAV_CMD_DO_CHANGE_SPEED:
+            return self._change_speed(client, v, p, src)
         return self._operate(client, v, translate(v, command, p, is_int, self.fleet.to_local), command, src, now_s)
 
     def _operate(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
@@ -458,28 +466,46 @@ class ProxyCore:
         return mav.MAV_RESULT_FAILED if now_s >= q.deadline_s else None
 
     # ------------------------------------------------------------------ parameters
-    def _param(self, client: Client, v: VesselView, m, msgid: int, now_s: float) -> list[Datagram]:
+    def _param(self, client: Client, v: VesselView, m, msgid: int, src: tuple[int, int],
+               now_s: float) -> list[Datagram]:
+        """Answers to the parameter protocol; a refusal is PARAM_ERROR first (see :mod:`gcs.proxy.params`)."""
         table = self.fleet.params(v.vid)
         if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
             return [self._to(client, v.sysid, prm.value_message(table, i)) for i in range(len(table))]
         name = prm.param_name(m)
-        i = prm.find(table, name, m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1)
+        index = m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1
+        i = prm.find(table, name, index)
         if i is None:
-            return []
+            self.stats.params_unknown += 1
+            return [self._to(client, v.sysid, prm.refusal(src, name, index, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST))]
         if msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
-            why = None
+            name, why, error = table[i].name, None, mav.MAV_PARAM_ERROR_READ_ONLY
             if name in prm.SETTABLE and math.isfinite(m.param_value):
                 try:
                     self.fleet.command({"verb": "set_rates", prm.SETTABLE[name]: float(m.param_value)}, now_s)
                     table = self.fleet.params(v.vid)
                 except CommandError as exc:
-                    why = str(exc)
+                    why, error = str(exc), mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+            elif name in prm.SETTABLE:
+                why, error = f"{name}: not a finite number", mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
             else:
                 why = f"{name} is read-only (GCS config)"
             if why is not None:
                 self.stats.params_refused += 1
-                return [self._to(client, v.sysid, _text(why)), self._to(client, v.sysid, prm.value_message(table, i))]
+                return [self._to(client, v.sysid, prm.refusal(src, name, -1, error)),
+                        self._to(client, v.sysid, _text(why)), self._to(client, v.sysid, prm.value_message(table, i))]
         return [self._to(client, v.sysid, prm.value_message(table, i))]
+
+    def _change_speed(self, client: Client, v: VesselView, p: tuple, src: tuple[int, int]) -> list[Datagram]:
+        """DO_CHANGE_SPEED against the planned cruise speed (:func:`gcs.proxy.habits.change_speed`)."""
+        table = self.fleet.params(v.vid)
+        i = prm.find(table, "CRUISE_SPEED")
+        result, why = change_speed(p, table[i].value if i is not None else math.nan)
+        out = [self._ack(client, v, mav.MAV_CMD_DO_CHANGE_SPEED, result, src)]
+        if why is not None:
+            self.stats.speeds_refused += 1
+            out.append(self._to(client, v.sysid, _text(why)))
+        return out
 
     def _ftp_nak(self, client: Client, v: VesselView, m, src: tuple[int, int]) -> Datagram:
         self.stats.ftp_naks += 1
@@ -567,6 +593,20 @@ class ProxyCore:
             s.reached += 1
         return out
 
+    def _mission_ends(self, now_s: float) -> None:
+        """HOLD where an uploaded mission ended in AUTO, as ArduPilot Rover does (MIS_DONE_BEHAVE 0)."""
+        by_vid = {v.vid: v for v in self._views.values()}
+        for vid, s in self.sessions.items():
+            v = by_vid.get(vid)
+            if v is None or not ends_in_hold(self.fleet.path(vid), s.path_id, v.mode, s.held_path_id):
+                continue
+            s.held_path_id = s.path_id  # once per mission, refused or not: no HOLD sent every tick
+            try:
+                self.fleet.command({"verb": "hold", "vessel": vid}, now_s)
+                self.stats.missions_held += 1
+            except CommandError:
+                self.stats.commands_refused += 1
+
     # ------------------------------------------------------------------ time
     def _boot_ms(self, now_s: float) -> int:
         if self._boot_s is None:
@@ -579,6 +619,7 @@ class ProxyCore:
     def tick(self, now_s: float) -> list[Datagram]:
         """Telemetry due, mission retries, final acknowledgements."""
         self._refresh(now_s)
+        self._mission_ends(now_s)
         out = self._settle(now_s)
         boot_ms = self._boot_ms(now_s)
         reached = {v.sysid: self._reached(v) for v in self._views.values()}

@@ -1,26 +1,40 @@
-"""The parameters the proxy shows for each vessel: a small documented set, answered at once.
+"""The parameters the proxy shows for each vessel: the vessel's real values, answered at once.
 
 The GCS does not hold a boat's whole parameter table (the radio could not carry one at
-9.6 kbps), so a client sees what the GCS plans and links with, under ArduPilot's names where
-there is one. All of them are answered from the GCS, so PARAM_REQUEST_LIST completes in one
+9.6 kbps), so a client sees what the GCS plans and links with, under ArduPilot's names, plus
+the names that stock ground stations read on connecting (QGroundControl's ArduPilot plugin:
+FRAME_CLASS/FRAME_TYPE, SYSID_MYGCS, BATT_MONITOR, FENCE_ENABLE, ARMING_CHECK; MAVProxy's
+modules: ARMING_CHECK, BATT_MONITOR, FENCE_TOTAL, FENCE_ACTION) with what is true of an oceano
+vessel behind the GCS. All are answered from the GCS, so PARAM_REQUEST_LIST completes in one
 burst:
 
-============== ====== ==========================================================================
-name           type   meaning
-============== ====== ==========================================================================
-SYSID_THISMAV  INT16  the vessel's system id on this endpoint (read-only)
-FRAME_CLASS    INT8   2: boat (read-only)
-CRUISE_SPEED   REAL32 the planner's cruise speed for the vessel (m/s, read-only: GCS config)
-WP_SPEED       REAL32 the same speed, as ArduPilot Rover names it for missions (read-only)
-TURN_MAX_G     REAL32 the planner's lateral acceleration limit (g, read-only)
-OCN_RATE_HZ    REAL32 telemetry samples per second per vessel of the link plan (settable)
-OCN_CYCLE_S    REAL32 the time-division cycle of the link plan (s, settable)
-============== ====== ==========================================================================
+=============== ====== =========================================================================
+name            type   meaning
+=============== ====== =========================================================================
+SYSID_THISMAV   INT16  the vessel's system id on this endpoint
+SYSID_MYGCS     INT16  255: the GCS's system id, the one ground station the boat obeys
+FRAME_CLASS     INT8   2: boat
+FRAME_TYPE      INT8   0: undefined (a boat has no Rover frame type)
+CRUISE_SPEED    REAL32 the planner's cruise speed for the vessel (m/s, GCS config)
+WP_SPEED        REAL32 the same speed, as ArduPilot Rover names it for missions (m/s)
+TURN_MAX_G      REAL32 the planner's lateral acceleration limit (g)
+MIS_DONE_BEHAVE INT8   0: at a mission's end the GCS puts the boat in HOLD
+ARMING_CHECK    INT32  0: the GCS runs no ArduPilot pre-arm checks
+BATT_MONITOR    INT8   0: no battery is known to the GCS (SYS_STATUS says "unknown")
+FENCE_ENABLE    INT8   0: no fence is enforced (the planner keeps paths in the water polygon)
+FENCE_TOTAL     INT8   0: no fence points (the fence list is empty)
+FENCE_ACTION    INT8   0: report only
+OCN_RATE_HZ     REAL32 telemetry samples per second per vessel of the link plan (settable)
+OCN_CYCLE_S     REAL32 the time-division cycle of the link plan (s, settable)
+=============== ====== =========================================================================
 
-The two ``OCN_`` parameters are fleet-wide: a PARAM_SET of one is the operator verb
-``set_rates`` (validated by the verb table, then sent as a new link plan over the radio). A
-PARAM_SET of a read-only one is refused honestly: the answer is PARAM_VALUE with the value
-unchanged (what ArduPilot does for a refused set) and a STATUSTEXT saying why.
+Only the two ``OCN_`` parameters may be set; they are fleet-wide: a PARAM_SET of one is the
+operator verb ``set_rates`` (validated by the verb table, then sent as a new link plan over the
+radio). Every other PARAM_SET is refused as the parameter protocol says (:func:`refusal`): a
+PARAM_ERROR (READ_ONLY; VALUE_OUT_OF_RANGE for a value the verb refused; DOES_NOT_EXIST for a
+name not here), so MAVSDK reports the refusal instead of retrying to a TIMEOUT, then a
+STATUSTEXT saying why, then PARAM_VALUE with the value unchanged (what ArduPilot answers, and
+what MAVProxy and QGroundControl wait for).
 """
 
 from __future__ import annotations
@@ -28,10 +42,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dialect._generated import oceano as mav
+from dialect.messages import GCS_SYSTEM_ID
 
 #: Parameters a PARAM_SET may change, and the verb argument each is.
 SETTABLE = {"OCN_RATE_HZ": "rate_hz", "OCN_CYCLE_S": "cycle_s"}
 G_MPS2 = 9.80665
+MIS_DONE_HOLD = 0  # MIS_DONE_BEHAVE: HOLD at the mission's end (ArduPilot Rover's default)
+_I8, _I16, _I32 = mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_INT32
 
 
 @dataclass(frozen=True)
@@ -44,11 +61,19 @@ class Param:
 def vessel_params(sysid: int, speed_mps: float, lateral_accel_mps2: float, rate_hz: float,
                   cycle_s: float) -> tuple[Param, ...]:
     """The table of one vessel, in PARAM_VALUE index order."""
-    return (Param("SYSID_THISMAV", float(sysid), mav.MAV_PARAM_TYPE_INT16),
-            Param("FRAME_CLASS", 2.0, mav.MAV_PARAM_TYPE_INT8),
+    return (Param("SYSID_THISMAV", float(sysid), _I16),
+            Param("SYSID_MYGCS", float(GCS_SYSTEM_ID), _I16),
+            Param("FRAME_CLASS", 2.0, _I8),
+            Param("FRAME_TYPE", 0.0, _I8),
             Param("CRUISE_SPEED", float(speed_mps)),
             Param("WP_SPEED", float(speed_mps)),
             Param("TURN_MAX_G", float(lateral_accel_mps2) / G_MPS2),
+            Param("MIS_DONE_BEHAVE", float(MIS_DONE_HOLD), _I8),
+            Param("ARMING_CHECK", 0.0, _I32),
+            Param("BATT_MONITOR", 0.0, _I8),
+            Param("FENCE_ENABLE", 0.0, _I8),
+            Param("FENCE_TOTAL", 0.0, _I8),
+            Param("FENCE_ACTION", 0.0, _I8),
             Param("OCN_RATE_HZ", float(rate_hz)),
             Param("OCN_CYCLE_S", float(cycle_s)))
 
@@ -63,6 +88,11 @@ def value_message(params: tuple[Param, ...], index: int) -> mav.MAVLink_param_va
     return mav.MAVLink_param_value_message(p.name.encode("ascii"), p.value, p.type, len(params), index)
 
 
+def refusal(src: tuple[int, int], name: str, index: int, error: int) -> mav.MAVLink_param_error_message:
+    """PARAM_ERROR to the client ``src`` (system, component) about ``name`` (or ``index``, -1: by name)."""
+    return mav.MAVLink_param_error_message(src[0], src[1], name[:16].encode("ascii", "replace"), index, error)
+
+
 def find(params: tuple[Param, ...], name: str, index: int = -1) -> int | None:
     """The index of a parameter by index (when in range) or by name; None when there is none."""
     if 0 <= index < len(params):
@@ -73,4 +103,4 @@ def find(params: tuple[Param, ...], name: str, index: int = -1) -> int | None:
     return None
 
 
-__all__ = ["Param", "SETTABLE", "find", "param_name", "value_message", "vessel_params"]
+__all__ = ["MIS_DONE_HOLD", "Param", "SETTABLE", "find", "param_name", "refusal", "value_message", "vessel_params"]

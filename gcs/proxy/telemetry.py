@@ -5,8 +5,8 @@ fleet adapter makes from the GCS core's vessel model and fused state: never pars
 frames here), and :func:`build` turns it into the standard messages: HEARTBEAT (an ArduPilot
 Rover boat, the same builder as the SITL boat's), SYS_STATUS, GLOBAL_POSITION_INT, ATTITUDE,
 VFR_HUD, GPS_RAW_INT, MISSION_CURRENT, HOME_POSITION (the mission origin),
-EXTENDED_SYS_STATE and AUTOPILOT_VERSION (PROTOCOL_VERSION is in no dialect pymavlink 2.4
-generates, ours included). Frames: WGS-84 positions, NED velocities, compass
+EXTENDED_SYS_STATE, AUTOPILOT_VERSION and PROTOCOL_VERSION (built by :mod:`gcs.proxy.habits`:
+no dialect pymavlink 2.4 generates it). Frames: WGS-84 positions, NED velocities, compass
 yaw; the GCS's local frame is ENU, converted here at the edge. BATTERY_STATUS is not built:
 neither the oceano dialect nor the stock-boat driver reports a battery to the GCS.
 """
@@ -20,9 +20,12 @@ from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
 from simulator.vehicle.telemetry import heartbeat_message
 
+from .habits import PROTOCOL_VERSION_ID, ProtocolVersion
+
 #: Sensors the fused state stands for (SYS_STATUS present, enabled, and healthy while heard).
-#: The geofence bit is set present, enabled and healthy so that ground stations (MAVProxy's
-#: "fence breach") do not read a missing bit as a breach: the GCS plans inside the water polygon.
+#: The geofence is reported as what it is: present and healthy (so that ground stations, MAVProxy's
+#: "fence breach", do not read a missing bit as a breach) but not enabled: no fence is enforced
+#: (the fence list is empty, FENCE_ENABLE 0); the planner keeps paths inside the water polygon.
 SENSORS = (mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
            | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL | mav.MAV_SYS_STATUS_AHRS | mav.MAV_SYS_STATUS_GEOFENCE
            | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION)
@@ -100,7 +103,8 @@ def heartbeat(v: VesselView) -> mav.MAVLink_heartbeat_message:
 def sys_status(v: VesselView) -> mav.MAVLink_sys_status_message:
     healthy = SENSORS if (v.lat_deg is not None and not v.lost) else SENSORS & ~_NEED_FIX
     # Battery unknown: voltage UINT16_MAX, current -1, remaining -1 (MAVLink's "not known").
-    return mav.MAVLink_sys_status_message(SENSORS, SENSORS, healthy, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0)
+    return mav.MAVLink_sys_status_message(SENSORS, SENSORS & ~mav.MAV_SYS_STATUS_GEOFENCE, healthy, 0, 65535, -1,
+                                          -1, 0, 0, 0, 0, 0, 0)
 
 
 def global_position_int(v: VesselView, boot_ms: int) -> mav.MAVLink_global_position_int_message:
@@ -169,6 +173,7 @@ BUILDERS = {
     mav.MAVLINK_MSG_ID_HOME_POSITION: lambda v, ms: home_position(v),
     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: lambda v, ms: extended_sys_state(),
     mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: lambda v, ms: autopilot_version(v),
+    PROTOCOL_VERSION_ID: lambda v, ms: ProtocolVersion(),
 }
 #: Messages that need a position: not sent before the GCS has fused one.
 NEEDS_FIX = frozenset({mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ATTITUDE,

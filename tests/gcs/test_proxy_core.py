@@ -160,7 +160,7 @@ def test_unanswered_commands_fail_and_refused_verbs_are_denied() -> None:
     out = _msgs(core.receive(CLIENT, arm, 3.0))
     assert _types_of(out) == ["COMMAND_ACK", "STATUSTEXT"] and out[0].result == mav.MAV_RESULT_DENIED
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
-        2, 1, mav.MAV_CMD_DO_CHANGE_SPEED, 0, 1, 3, 0, 0, 0, 0, 0)), 3.0))
+        2, 1, mav.MAV_CMD_DO_TRIGGER_CONTROL, 0, 1, 0, 0, 0, 0, 0, 0)), 3.0))
     assert out[0].result == mav.MAV_RESULT_UNSUPPORTED
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_command_long_message(
         2, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, 0, 0, 0, 0, 0, 0)), 3.0))  # MANUAL: not a mode the GCS flies
@@ -181,10 +181,10 @@ def test_parameters_complete_at_once_and_a_read_only_set_is_refused() -> None:
     fleet, core, enc = _setup()
     core.tick(0.0)
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_param_request_list_message(2, 1)), 1.0))
-    assert [m.param_index for m in out] == list(range(7)) and {m.param_count for m in out} == {7}
+    assert [m.param_index for m in out] == list(range(15)) and {m.param_count for m in out} == {15}
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_param_set_message(
         2, 1, b"WP_SPEED", 9.0, mav.MAV_PARAM_TYPE_REAL32)), 1.0))
-    assert _types_of(out) == ["STATUSTEXT", "PARAM_VALUE"] and out[1].param_value == 2.0
+    assert _types_of(out) == ["PARAM_ERROR", "STATUSTEXT", "PARAM_VALUE"] and out[2].param_value == 2.0
     out = _msgs(core.receive(CLIENT, enc.encode(mav.MAVLink_param_set_message(
         2, 1, b"OCN_RATE_HZ", 2.0, mav.MAV_PARAM_TYPE_REAL32)), 1.0))
     assert fleet.requests == [{"verb": "set_rates", "rate_hz": 2.0}] and core.stats.params_refused == 1
@@ -243,7 +243,7 @@ def test_with_a_key_only_signed_frames_change_anything_and_unsigned_clients_may_
     assert core.receive(reader, plain.encode(hold), 1.0) == [] and fleet.requests == []
     assert core.stats.unsigned_refused == 1
     out = _msgs(core.receive(reader, plain.encode(mav.MAVLink_param_request_list_message(2, 1)), 1.0))
-    assert len(out) == 7  # reading is allowed
+    assert len(out) == 15  # reading is allowed
     core.receive(signed_client, signer.encode(hold), 1.0)
     assert fleet.requests == [{"verb": "mode", "vessel": 2, "mode": "HOLD"}]
     # A frame signed with another key is refused and counted.
