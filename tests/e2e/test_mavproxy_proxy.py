@@ -70,9 +70,9 @@ def session(tmp_path_factory):
         mp = MavproxySession(fleet.url, out, target_system=2)
         try:
             mp.expect(r"Detected vehicle 2:1")
-            mp.expect(r"Received 7 parameters")  # MAVProxy fetches them on connect
+            mp.expect(r"Received 15 parameters")  # MAVProxy fetches them on connect
             mp.send("param fetch")
-            mp.expect(r"Received 7 parameters")
+            mp.expect(r"Received 15 parameters")
             mp.send(f"wp load {out / 'mission.txt'}")
             mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
             mp.send("mode AUTO")
