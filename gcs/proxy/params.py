@@ -2,11 +2,11 @@
 
 The GCS does not hold a boat's whole parameter table (the radio could not carry one at
 9.6 kbps), so a client sees what the GCS plans and links with, under ArduPilot's names, plus
-the names that stock ground stations read on connecting (QGroundControl's ArduPilot plugin:
-FRAME_CLASS/FRAME_TYPE, SYSID_MYGCS, BATT_MONITOR, FENCE_ENABLE, ARMING_CHECK; MAVProxy's
-modules: ARMING_CHECK, BATT_MONITOR, FENCE_TOTAL, FENCE_ACTION) with what is true of an oceano
-vessel behind the GCS. All are answered from the GCS, so PARAM_REQUEST_LIST completes in one
-burst:
+names that stock ground stations read (QGroundControl's ArduPilot airframe page: FRAME_CLASS,
+FRAME_TYPE; MAVProxy's battery, arm and fence modules: BATT_MONITOR, ARMING_CHECK, FENCE_TOTAL,
+FENCE_ACTION) and the Rover parameters that say what the GCS does (SYSID_MYGCS, MIS_DONE_BEHAVE,
+FENCE_ENABLE), each with what is true of an oceano vessel behind the GCS. All are answered from
+the GCS, so PARAM_REQUEST_LIST completes in one burst:
 
 =============== ====== =========================================================================
 name            type   meaning
