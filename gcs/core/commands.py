@@ -122,6 +122,8 @@ VERBS: dict[str, Verb] = {v.name: v for v in (
           Arg("waypoints", "points", "waypoints in the fleet's local ENU frame (m)"),
           Arg("offset_m", "point", "shift of a mission file's waypoints (m, east and north)"),
           Arg("closed", "bool", "return to the first waypoint"),
+          Arg("speed_mps", "number", "cruise speed of the waypoints' path, within the vessel's limits "
+                                     "(m/s; default the limit)", lo=0.01, hi=100.0),
           Arg("start", "bool", "arm and switch to AUTO once the path is planned")),
          _one_target),
     Verb("start", "arm and switch to AUTO", (_vessel(),)),

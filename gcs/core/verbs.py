@@ -41,11 +41,22 @@ def assign(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]
         actions = core.assign_mission_file(vid, args["mission"], args.get("offset_m", (0.0, 0.0)))
     else:
         actions = core.assign_path(vid, np.asarray(args["waypoints"], dtype=float),
-                                   closed=args.get("closed", False))
+                                   closed=args.get("closed", False), limits=_cruise(core, args))
     if args.get("start"):
         actions = list(actions) + core.start(vid)
     v = core.vessels[vid]
     return {"vessel": vid, "sysid": v.sysid, "path_id": v.path.path_id, "points": v.path.total}, actions
+
+
+def _cruise(core: GcsCore, args: dict):
+    """The vessel limits with ``speed_mps`` as the cruise speed (None: the configured ones), if within them."""
+    if "speed_mps" not in args:
+        return None
+    lim, speed = core.config.limits, args["speed_mps"]
+    if not lim.min_speed_mps <= speed <= lim.speed_mps:
+        raise CommandError(f"assign: speed_mps={speed:g}: expected {lim.min_speed_mps:g}..{lim.speed_mps:g} "
+                           "(the vessel's limits)", "assign", "speed_mps")
+    return replace(lim, speed_mps=float(speed))
 
 
 def start(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:

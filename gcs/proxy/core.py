@@ -207,6 +207,7 @@ class Session:
     path_id: int | None = None
     reached: int = 0  # nav items reported reached
     held_path_id: int | None = None  # the mission path whose end the GCS answered with HOLD
+    speed_mps: float | None = None  # a DO_CHANGE_SPEED's cruise speed for its mission (None: the limit)
     client: Hashable = None  # who spoke the mission protocol last (an upload's re-requests go there)
 
 
@@ -226,7 +227,7 @@ class ProxyStats:
     missions_uploaded: int = 0
     missions_refused: int = 0
     missions_held: int = 0  # an uploaded mission ended in AUTO: the GCS switched the boat to HOLD
-    speeds_refused: int = 0  # DO_CHANGE_SPEED to another speed than the planned one: DENIED
+    speeds_refused: int = 0  # DO_CHANGE_SPEED over the vessel's limit, or refused by the planner: DENIED
     params_refused: int = 0  # a PARAM_SET refused (read-only, or a value the verb refused)
     params_unknown: int = 0  # a PARAM_SET or PARAM_REQUEST_READ of a parameter not in the table
     ftp_naks: int = 0
@@ -396,7 +397,7 @@ class ProxyCore:
             msgid = int(p[0]) if math.isfinite(p[0]) else -1
             return [self._ack(client, v, command, client.streams.set_interval(msgid, p[1]), src)]
         if command == mav.MAV_CMD_DO_CHANGE_SPEED:
-            return self._change_speed(client, v, p, src)
+            return self._change_speed(client, v, p, src, now_s)
         return self._operate(client, v, translate(v, command, p, is_int, self.fleet.to_local), command, src, now_s)
 
     def _operate(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
@@ -496,11 +497,22 @@ class ProxyCore:
                         self._to(client, v.sysid, _text(why)), self._to(client, v.sysid, prm.value_message(table, i))]
         return [self._to(client, v.sysid, prm.value_message(table, i))]
 
-    def _change_speed(self, client: Client, v: VesselView, p: tuple, src: tuple[int, int]) -> list[Datagram]:
-        """DO_CHANGE_SPEED against the planned cruise speed (:func:`gcs.proxy.habits.change_speed`)."""
+    def _change_speed(self, client: Client, v: VesselView, p: tuple, src: tuple[int, int],
+                      now_s: float) -> list[Datagram]:
+        """DO_CHANGE_SPEED within the vessel's limit (:func:`gcs.proxy.habits.change_speed`): the speed of
+        the uploaded mission, re-planned from the boat over the waypoints not yet reached."""
         table = self.fleet.params(v.vid)
         i = prm.find(table, "CRUISE_SPEED")
-        result, why = change_speed(p, table[i].value if i is not None else math.nan)
+        result, why, speed_mps = change_speed(p, table[i].value if i is not None else math.nan)
+        if speed_mps is not None:
+            s = self._session(v.vid)
+            before, s.speed_mps = s.speed_mps, speed_mps
+            path = self.fleet.path(v.vid)
+            if s.path_id is not None and path is not None and path[0] == s.path_id and not path[3]:
+                ahead = set(s.nav_seqs[s.reached:])
+                why = self._assign(s, v, [it for it in s.missions.items if it.seq in ahead], now_s)
+            if why is not None:
+                s.speed_mps, result = before, mav.MAV_RESULT_DENIED
         out = [self._ack(client, v, mav.MAV_CMD_DO_CHANGE_SPEED, result, src)]
         if why is not None:
             self.stats.speeds_refused += 1
@@ -556,9 +568,16 @@ class ProxyCore:
         if not nav:
             s.nav_seqs, s.marks, s.path_id, s.reached = [], [], None, 0
             return None
+        return self._assign(s, v, nav, now_s)
+
+    def _assign(self, s: Session, v: VesselView, nav: list[MissionItem], now_s: float) -> str | None:
+        """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if refused."""
         wps = np.array([self.fleet.to_local(it.x * 1e-7, it.y * 1e-7) for it in nav])
+        request = {"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}
+        if s.speed_mps is not None:
+            request["speed_mps"] = s.speed_mps
         try:
-            self.fleet.command({"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}, now_s)
+            self.fleet.command(request, now_s)
         except CommandError as exc:
             return str(exc)
         path = self.fleet.path(v.vid)

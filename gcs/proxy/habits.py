@@ -10,20 +10,22 @@ Small rules, each a pure function the proxy core (:mod:`gcs.proxy.core`) applies
 - :func:`ends_in_hold`: at the end of a mission uploaded through the proxy the GCS puts the boat
   in HOLD (still armed), as Rover does with ``MIS_DONE_BEHAVE`` 0, instead of leaving it in AUTO.
 - :func:`change_speed`: DO_CHANGE_SPEED. The GCS plans every speed itself (the path's speed
-  profile within the vessel's limits), so a request for no change (speed -1, or 0) or for the
-  planned cruise speed is ACCEPTED, and any other speed is DENIED with the reason, never
-  pretended.
+  profile within the vessel's limits), so a speed within the limits becomes the cruise speed of
+  the uploaded mission: the GCS re-plans it from the boat over the waypoints not yet reached (and
+  plans the next upload at it). Speed -1 (or 0) asks for no change; a speed over the limit (or
+  under the planner's least, ``min_speed_mps``) is DENIED with the reason, never pretended.
 """
 
 from __future__ import annotations
 
+import math
 import struct
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
 
 PROTOCOL_VERSION_ID = 300
-SPEED_TOLERANCE_MPS = 0.01  # a DO_CHANGE_SPEED this close to the planned speed asks for no change
+SPEED_TOLERANCE_MPS = 0.01  # a DO_CHANGE_SPEED this far over the limit is taken as the limit
 
 
 class ProtocolVersion(mav.MAVLink_message):
@@ -63,14 +65,18 @@ def ends_in_hold(path: tuple[int, int, int, bool] | None, mission_path_id: int |
             and mode == int(RoverMode.AUTO) and held_path_id != mission_path_id)
 
 
-def change_speed(p: tuple[float, ...], cruise_mps: float) -> tuple[int, str | None]:
-    """DO_CHANGE_SPEED (param2 the speed, m/s): the MAV_RESULT and, when denied, why."""
+def change_speed(p: tuple[float, ...], limit_mps: float) -> tuple[int, str | None, float | None]:
+    """DO_CHANGE_SPEED (param2 the speed, m/s) against the vessel's speed limit.
+
+    Returns the MAV_RESULT, why it is denied (or None), and the speed to plan (None: no change)."""
     speed_mps = p[1]
-    if speed_mps != speed_mps:  # NaN: not a speed
-        return mav.MAV_RESULT_DENIED, "DO_CHANGE_SPEED: speed is not a number"
-    if speed_mps <= 0 or abs(speed_mps - cruise_mps) <= SPEED_TOLERANCE_MPS:
-        return mav.MAV_RESULT_ACCEPTED, None
-    return mav.MAV_RESULT_DENIED, f"speed planned by the GCS: {cruise_mps:.2f} m/s"
+    if not math.isfinite(speed_mps):
+        return mav.MAV_RESULT_DENIED, "DO_CHANGE_SPEED: speed is not a number", None
+    if speed_mps <= 0:  # -1: no change, as ArduPilot reads it
+        return mav.MAV_RESULT_ACCEPTED, None, None
+    if not speed_mps <= limit_mps + SPEED_TOLERANCE_MPS:
+        return mav.MAV_RESULT_DENIED, f"speed {speed_mps:.2f}: at most {limit_mps:.2f} m/s", None
+    return mav.MAV_RESULT_ACCEPTED, None, min(float(speed_mps), limit_mps)
 
 
 __all__ = ["PROTOCOL_VERSION_ID", "ProtocolVersion", "change_speed", "ends_in_hold"]

@@ -1,7 +1,7 @@
 """ArduPilot Rover's habits kept by the proxy core (:mod:`gcs.proxy.habits`), with the fake fleet.
 
 Parameter refusals as the parameter protocol says (PARAM_ERROR before the unchanged value), the
-HOLD at a mission's end, DO_CHANGE_SPEED against the planned speed, PROTOCOL_VERSION on request
+HOLD at a mission's end, DO_CHANGE_SPEED within the vessel's limit (and the verb it runs), PROTOCOL_VERSION on request
 and the geofence reported disabled. The real processes are in tests/e2e/test_proxy_habits.py.
 """
 
@@ -9,10 +9,14 @@ from __future__ import annotations
 
 import struct
 
+import numpy as np
+import pytest
 from pymavlink.generator.mavcrc import x25crc
 
 from dialect._generated import oceano as mav
+from gcs.errors import CommandError
 from gcs.proxy.habits import PROTOCOL_VERSION_ID, ends_in_hold
+from tests.gcs.test_commands import _core
 from tests.gcs.test_proxy_core import CLIENT, _msgs, _setup, _types_of, _upload
 
 
@@ -83,18 +87,41 @@ def test_ends_in_hold_needs_the_missions_own_path_finished_in_auto() -> None:
     assert not ends_in_hold(None, None, 10, None)
 
 
-def test_change_speed_is_accepted_for_no_change_and_denied_for_another_speed() -> None:
-    _, core, enc = _setup()
+def _speed(core, enc, speed_mps: float, t_s: float) -> tuple[int, list[str]]:
+    out = _msgs(core.receive(CLIENT, _cmd(enc, mav.MAV_CMD_DO_CHANGE_SPEED, 1, speed_mps, -1), t_s))
+    assert out[0].command == mav.MAV_CMD_DO_CHANGE_SPEED
+    return out[0].result, _types_of(out[1:])
+
+
+def test_change_speed_replans_the_waypoints_ahead_within_the_limit() -> None:
+    fleet, core, enc = _setup()
     core.tick(0.0)
-    results = []
-    for speed in (-1.0, 2.0, 3.0, float("nan")):
-        out = _msgs(core.receive(CLIENT, _cmd(enc, mav.MAV_CMD_DO_CHANGE_SPEED, 1, speed, -1), 1.0))
-        results.append((out[0].command, out[0].result, _types_of(out[1:])))
-    assert results == [(mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_RESULT_ACCEPTED, []),
-                       (mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_RESULT_ACCEPTED, []),
-                       (mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_RESULT_DENIED, ["STATUSTEXT"]),
-                       (mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_RESULT_DENIED, ["STATUSTEXT"])]
-    assert core.stats.speeds_refused == 2
+    assert _speed(core, enc, -1.0, 0.5) == (mav.MAV_RESULT_ACCEPTED, []) and fleet.requests == []  # no change
+    items = [(570_000_000, 99_000_000), (570_001_000, 99_001_000), (570_002_000, 99_001_000)]
+    _upload(core, enc, items, 1.0)
+    fleet.mode, fleet.path_state = 10, (7, 35, 100, False)  # AUTO, past item 1's mark (30)
+    core.tick(2.0)
+    assert _speed(core, enc, 1.5, 2.5) == (mav.MAV_RESULT_ACCEPTED, [])
+    req = fleet.requests[-1]  # from the boat over item 2 only, at 1.5 m/s
+    assert req["verb"] == "assign" and req["speed_mps"] == 1.5 and np.allclose(req["waypoints"], [[6.0, 22.2]],
+                                                                                atol=0.01)
+    assert _speed(core, enc, 3.0, 3.0) == (mav.MAV_RESULT_DENIED, ["STATUSTEXT"])  # over the 2 m/s limit
+    assert _speed(core, enc, float("nan"), 3.0) == (mav.MAV_RESULT_DENIED, ["STATUSTEXT"])
+    fleet.refuse = "assign: speed_mps=0.1: expected 0.5..2 (the vessel's limits)"
+    assert _speed(core, enc, 0.1, 3.0) == (mav.MAV_RESULT_DENIED, ["STATUSTEXT"])
+    assert core.sessions[2].speed_mps == 1.5 and core.stats.speeds_refused == 3  # the refused one changed nothing
+
+
+def test_the_assign_verb_plans_at_a_speed_within_the_vessels_limits() -> None:
+    core = _core()
+    x0, y0 = float(core.vessels[1].fused.x_m), float(core.vessels[1].fused.y_m)
+    waypoints = [[x0 + 20, y0], [x0 + 200, y0]]
+    core.command({"verb": "assign", "vessel": 1, "waypoints": waypoints, "speed_mps": 1.2}, 1.0)
+    assert np.max(np.asarray(core.vessels[1].path.points)[:, 2]) == pytest.approx(1.2, abs=0.01)
+    for speed_mps in (2.5, 0.2):  # over the cruise limit (2 m/s), under the planner's least (0.5 m/s)
+        with pytest.raises(CommandError) as info:
+            core.command({"verb": "assign", "vessel": 1, "waypoints": waypoints, "speed_mps": speed_mps}, 2.0)
+        assert info.value.field == "speed_mps"
 
 
 def _protocol_versions(out) -> list[tuple[int, int, int]]:
