@@ -2,7 +2,8 @@
 
 Two SITL boats behind the emulated radio (``tests/e2e/proxy_fleet.py``, 5x sped up). MAVSDK sets a
 read-only parameter (``CRUISE_SPEED``) and is told READ_ONLY (a PARAM_ERROR), not TIMEOUT after its
-retries; then MAVProxy loads a two-waypoint mission to vessel 2, switches to AUTO and arms: at the
+retries; then MAVProxy loads a two-waypoint mission to vessel 2, switches to AUTO, arms and asks
+for a lower speed (``setspeed``, DO_CHANGE_SPEED: the mission is re-planned at it); at the
 mission's end the GCS puts the boat in HOLD, still armed, and it keeps station at the last
 waypoint (ArduPilot Rover's MIS_DONE_BEHAVE 0), and MAVProxy never says "fence enabled".
 """
@@ -18,12 +19,13 @@ import pytest
 from planner import to_geodetic
 from tests.e2e.mavproxy_session import MavproxySession
 from tests.e2e.proxy_fleet import proxy_fleet
-from tests.e2e.test_mavproxy_proxy import ORIGIN, _wait_for
+from tests.e2e.test_mavproxy_proxy import ORIGIN, _states, _wait_for
 from tests.e2e.test_mavsdk_proxy import _system
 
 pytestmark = pytest.mark.e2e
 
 WAYPOINTS_M = np.array([[25.0, -10.0], [45.0, -10.0]])  # vessel 2 starts at (0, -10) heading east
+SLOW_MPS = 1.2  # DO_CHANGE_SPEED's speed: under the 2 m/s cruise limit
 
 
 def _mission_file(path: Path) -> None:
@@ -69,13 +71,18 @@ def test_a_read_only_set_is_refused_and_a_mission_ends_in_hold(tmp_path) -> None
             mp.expect(r"DO_SET_MODE: ACCEPTED")
             mp.send("arm throttle")
             mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED")
-            mp.expect(r"Mode HOLD", 60)  # nobody asked for it: the mission's end
+            mp.send(f"setspeed {SLOW_MPS}")
+            mp.expect(r"DO_CHANGE_SPEED: ACCEPTED")
+            mp.expect(r"Mode HOLD", 90)  # nobody asked for it: the mission's end
             ended = _wait_for(tmp_path, lambda p: p["mode"] == "HOLD" and p.get("mission", {}).get("finished"))
             settled = _wait_for(tmp_path, lambda p: p["t_s"] >= ended["t_s"] + 10.0)  # 10 s of the boat's clock
         finally:
             mp.close()
     assert sdk == {"frame_class": 2, "set": "READ_ONLY", "cruise_mps": 2.0}
-    assert ended["armed"] and ended["mission"]["path_id"] == 1
+    assert ended["armed"] and ended["mission"]["path_id"] == 2  # the mission re-planned at SLOW_MPS
+    sailed = [p["speed_mps"] for p in _states(tmp_path) if p["schema"] == "oceano.state/1" and p["sysid"] == 2
+              and p.get("mission", {}).get("path_id") == 2 and not p["mission"]["finished"]]
+    assert len(sailed) > 20 and max(sailed) < SLOW_MPS + 0.2 and np.median(sailed) > SLOW_MPS - 0.3, sailed
     assert settled["mode"] == "HOLD" and settled["armed"] and settled["speed_mps"] < 0.3
     assert np.hypot(settled["x_m"] - WAYPOINTS_M[-1, 0], settled["y_m"] - WAYPOINTS_M[-1, 1]) < 3.0, settled
     assert "fence enabled" not in mp.text() and "fence breach" not in mp.text()
