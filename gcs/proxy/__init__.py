@@ -4,6 +4,8 @@
 (:mod:`gcs.proxy.fleet`) its window on the GCS core, :class:`ProxyEndpoint`
 (:mod:`gcs.proxy.shell`) the thin asyncio shell on a UDP (in or out) or TCP endpoint, and
 :func:`~gcs.proxy.keys.proxy_signings` the operators' own key of each endpoint.
+:mod:`gcs.proxy.habits` keeps ArduPilot Rover's habits that stock clients rely on (HOLD at a
+mission's end, DO_CHANGE_SPEED, PROTOCOL_VERSION); :mod:`gcs.proxy.params` the parameters.
 """
 
 from .core import Datagram, Fleet, ProxyCore, ProxySigning, ProxyStats

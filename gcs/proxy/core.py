@@ -24,8 +24,7 @@ MAVSDK ends those calls at an IN_PROGRESS (``mission_raw.start_mission`` reads i
 its mission plugin crashes on the real answer after it): the boat's COMMAND_ACK is their
 first and only answer. An uploaded mission becomes waypoints for the
 planner (verb ``assign``): the GCS plans the Euler-spiral path and uplinks it in windows;
-MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it, and at its end the
-GCS switches the boat to HOLD (ArduPilot Rover's MIS_DONE_BEHAVE 0; :mod:`gcs.proxy.habits`).
+MISSION_CURRENT and MISSION_ITEM_REACHED follow the boat's progress along it.
 """
 
 from __future__ import annotations
@@ -638,11 +637,11 @@ class ProxyCore:
     def tick(self, now_s: float) -> list[Datagram]:
         """Telemetry due, mission retries, final acknowledgements."""
         self._refresh(now_s)
-        self._mission_ends(now_s)
         out = self._settle(now_s)
         boot_ms = self._boot_ms(now_s)
         reached = {v.sysid: self._reached(v) for v in self._views.values()}
         by_vid = {v.vid: v for v in self._views.values()}
+        self._mission_ends(now_s)  # HOLD at a mission's end (gcs.proxy.habits)
         for vid, s in self.sessions.items():
             c, v = self.clients.get(s.client), by_vid.get(vid)
             for ev in s.missions.tick(now_s):
