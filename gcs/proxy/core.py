@@ -468,55 +468,31 @@ class ProxyCore:
     # ------------------------------------------------------------------ parameters
     def _param(self, client: Client, v: VesselView, m, msgid: int, src: tuple[int, int],
                now_s: float) -> list[Datagram]:
-        """Answers to the parameter protocol; a refusal is PARAM_ERROR first (see :mod:`gcs.proxy.params`)."""
-        table = self.fleet.params(v.vid)
-        if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
-            return [self._to(client, v.sysid, prm.value_message(table, i)) for i in range(len(table))]
-        name = prm.param_name(m)
-        index = m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1
-        i = prm.find(table, name, index)
-        if i is None:
-            self.stats.params_unknown += 1
-            return [self._to(client, v.sysid, prm.refusal(src, name, index, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST))]
-        if msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
-            name, why, error = table[i].name, None, mav.MAV_PARAM_ERROR_READ_ONLY
-            if name in prm.SETTABLE and math.isfinite(m.param_value):
-                try:
-                    self.fleet.command({"verb": "set_rates", prm.SETTABLE[name]: float(m.param_value)}, now_s)
-                    table = self.fleet.params(v.vid)
-                except CommandError as exc:
-                    why, error = str(exc), mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
-            elif name in prm.SETTABLE:
-                why, error = f"{name}: not a finite number", mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
-            else:
-                why = f"{name} is read-only (GCS config)"
-            if why is not None:
-                self.stats.params_refused += 1
-                return [self._to(client, v.sysid, prm.refusal(src, name, -1, error)),
-                        self._to(client, v.sysid, _text(why)), self._to(client, v.sysid, prm.value_message(table, i))]
-        return [self._to(client, v.sysid, prm.value_message(table, i))]
+        def set_rates(name: str, value: float) -> tuple[Param, ...]:
+            self.fleet.command({"verb": "set_rates", prm.SETTABLE[name]: value}, now_s)
+            return self.fleet.params(v.vid)
+
+        a = prm.answer(self.fleet.params(v.vid), m, msgid, src, set_rates)
+        self.stats.params_unknown += a.unknown
+        self.stats.params_refused += a.why is not None
+        msgs = a.messages if a.why is None else (a.messages[0], _text(a.why), *a.messages[1:])
+        return [self._to(client, v.sysid, msg) for msg in msgs]
 
     def _change_speed(self, client: Client, v: VesselView, p: tuple, src: tuple[int, int],
                       now_s: float) -> list[Datagram]:
         """DO_CHANGE_SPEED within the vessel's limit (:func:`gcs.proxy.habits.change_speed`): the speed of
         the uploaded mission, re-planned from the boat over the waypoints not yet reached."""
-        table = self.fleet.params(v.vid)
-        i = prm.find(table, "CRUISE_SPEED")
-        result, why, speed_mps = change_speed(p, table[i].value if i is not None else math.nan)
+        s, path = self._session(v.vid), self.fleet.path(v.vid)
+        result, why, speed_mps = change_speed(p, prm.value_of(self.fleet.params(v.vid), "CRUISE_SPEED"))
         if speed_mps is not None:
-            s = self._session(v.vid)
             before, s.speed_mps = s.speed_mps, speed_mps
-            path = self.fleet.path(v.vid)
             if s.path_id is not None and path is not None and path[0] == s.path_id and not path[3]:
-                ahead = set(s.nav_seqs[s.reached:])
-                why = self._assign(s, v, [it for it in s.missions.items if it.seq in ahead], now_s)
+                why = self._assign(s, v, [it for it in s.missions.items if it.seq in s.nav_seqs[s.reached:]], now_s)
             if why is not None:
                 s.speed_mps, result = before, mav.MAV_RESULT_DENIED
-        out = [self._ack(client, v, mav.MAV_CMD_DO_CHANGE_SPEED, result, src)]
-        if why is not None:
-            self.stats.speeds_refused += 1
-            out.append(self._to(client, v.sysid, _text(why)))
-        return out
+        self.stats.speeds_refused += why is not None
+        return [self._ack(client, v, mav.MAV_CMD_DO_CHANGE_SPEED, result, src)] + (
+            [self._to(client, v.sysid, _text(why))] if why is not None else [])
 
     def _ftp_nak(self, client: Client, v: VesselView, m, src: tuple[int, int]) -> Datagram:
         self.stats.ftp_naks += 1
@@ -611,19 +587,16 @@ class ProxyCore:
             s.reached += 1
         return out
 
-    def _mission_ends(self, now_s: float) -> None:
+    def _mission_ends(self, modes: dict[int, int | None], now_s: float) -> None:
         """HOLD where an uploaded mission ended in AUTO, as ArduPilot Rover does (MIS_DONE_BEHAVE 0)."""
-        by_vid = {v.vid: v for v in self._views.values()}
         for vid, s in self.sessions.items():
-            v = by_vid.get(vid)
-            if v is None or not ends_in_hold(self.fleet.path(vid), s.path_id, v.mode, s.held_path_id):
-                continue
-            s.held_path_id = s.path_id  # once per mission, refused or not: no HOLD sent every tick
-            try:
-                self.fleet.command({"verb": "hold", "vessel": vid}, now_s)
-                self.stats.missions_held += 1
-            except CommandError:
-                self.stats.commands_refused += 1
+            if vid in modes and ends_in_hold(self.fleet.path(vid), s.path_id, modes[vid], s.held_path_id):
+                s.held_path_id = s.path_id  # once per mission, refused or not: no HOLD sent every tick
+                try:
+                    self.fleet.command({"verb": "hold", "vessel": vid}, now_s)
+                    self.stats.missions_held += 1
+                except CommandError:
+                    self.stats.commands_refused += 1
 
     # ------------------------------------------------------------------ time
     def _boot_ms(self, now_s: float) -> int:
@@ -641,7 +614,7 @@ class ProxyCore:
         boot_ms = self._boot_ms(now_s)
         reached = {v.sysid: self._reached(v) for v in self._views.values()}
         by_vid = {v.vid: v for v in self._views.values()}
-        self._mission_ends(now_s)  # HOLD at a mission's end (gcs.proxy.habits)
+        self._mission_ends({vid: v.mode for vid, v in by_vid.items()}, now_s)  # gcs.proxy.habits
         for vid, s in self.sessions.items():
             c, v = self.clients.get(s.client), by_vid.get(vid)
             for ev in s.missions.tick(now_s):

@@ -39,10 +39,14 @@ what MAVProxy and QGroundControl wait for).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from dialect._generated import oceano as mav
 from dialect.messages import GCS_SYSTEM_ID
+
+from ..errors import CommandError
 
 #: Parameters a PARAM_SET may change, and the verb argument each is.
 SETTABLE = {"OCN_RATE_HZ": "rate_hz", "OCN_CYCLE_S": "cycle_s"}
@@ -93,6 +97,53 @@ def refusal(src: tuple[int, int], name: str, index: int, error: int) -> mav.MAVL
     return mav.MAVLink_param_error_message(src[0], src[1], name[:16].encode("ascii", "replace"), index, error)
 
 
+def value_of(params: tuple[Param, ...], name: str) -> float:
+    """The value of parameter ``name`` (NaN when there is none)."""
+    i = find(params, name)
+    return params[i].value if i is not None else math.nan
+
+
+@dataclass(frozen=True)
+class ParamAnswer:
+    """What the proxy answers to one parameter-protocol message.
+
+    ``messages`` in order; with ``why`` (a refused PARAM_SET) they are the PARAM_ERROR and the
+    unchanged PARAM_VALUE, and a STATUSTEXT saying ``why`` goes between them."""
+
+    messages: tuple
+    why: str | None = None
+    unknown: bool = False  # no parameter of that name or index
+
+
+def answer(params: tuple[Param, ...], m, msgid: int, src: tuple[int, int],
+           set_param: Callable[[str, float], tuple[Param, ...]]) -> ParamAnswer:
+    """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET ``m`` from client ``src`` (system, component).
+
+    ``set_param(name, value)`` carries out a set of a :data:`SETTABLE` one and returns the new
+    table, or raises :class:`gcs.errors.CommandError` (the value refused)."""
+    if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+        return ParamAnswer(tuple(value_message(params, i) for i in range(len(params))))
+    name = param_name(m)
+    index = m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1
+    i = find(params, name, index)
+    if i is None:
+        return ParamAnswer((refusal(src, name, index, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST),), unknown=True)
+    if msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
+        name, why, error = params[i].name, None, mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+        if name not in SETTABLE:
+            why, error = f"{name} is read-only (GCS config)", mav.MAV_PARAM_ERROR_READ_ONLY
+        elif not math.isfinite(m.param_value):
+            why = f"{name}: not a finite number"
+        else:
+            try:
+                params = set_param(name, float(m.param_value))
+            except CommandError as exc:
+                why = str(exc)
+        if why is not None:
+            return ParamAnswer((refusal(src, name, -1, error), value_message(params, i)), why)
+    return ParamAnswer((value_message(params, i),))
+
+
 def find(params: tuple[Param, ...], name: str, index: int = -1) -> int | None:
     """The index of a parameter by index (when in range) or by name; None when there is none."""
     if 0 <= index < len(params):
@@ -103,4 +154,5 @@ def find(params: tuple[Param, ...], name: str, index: int = -1) -> int | None:
     return None
 
 
-__all__ = ["MIS_DONE_HOLD", "Param", "SETTABLE", "find", "param_name", "refusal", "value_message", "vessel_params"]
+__all__ = ["MIS_DONE_HOLD", "Param", "ParamAnswer", "SETTABLE", "answer", "find", "param_name", "refusal",
+           "value_message", "value_of", "vessel_params"]
