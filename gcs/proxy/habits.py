@@ -12,8 +12,10 @@ Small rules, each a pure function the proxy core (:mod:`gcs.proxy.core`) applies
 - :func:`change_speed`: DO_CHANGE_SPEED. The GCS plans every speed itself (the path's speed
   profile within the vessel's limits), so a speed within the limits becomes the cruise speed of
   the uploaded mission: the GCS re-plans it from the boat over the waypoints not yet reached (and
-  plans the next upload at it). Speed -1 (or 0) asks for no change; a speed over the limit (or
-  under the planner's least, ``min_speed_mps``) is DENIED with the reason, never pretended.
+  plans the next upload at it). Speed -1 (or 0) asks for no change; a speed over the limit, or
+  one the planner refuses when it re-plans (under its ``min_speed_mps``), is DENIED with the
+  reason, never pretended. (With no mission under way a speed under that least is kept, and the
+  next upload is refused with it: the proxy does not know the planner's least itself.)
 """
 
 from __future__ import annotations
