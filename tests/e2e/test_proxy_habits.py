@@ -80,9 +80,13 @@ def test_a_read_only_set_is_refused_and_a_mission_ends_in_hold(tmp_path) -> None
             mp.close()
     assert sdk == {"frame_class": 2, "set": "READ_ONLY", "cruise_mps": 2.0}
     assert ended["armed"] and ended["mission"]["path_id"] == 2  # the mission re-planned at SLOW_MPS
-    sailed = [p["speed_mps"] for p in _states(tmp_path) if p["schema"] == "oceano.state/1" and p["sysid"] == 2
-              and p.get("mission", {}).get("path_id") == 2 and not p["mission"]["finished"]]
-    assert len(sailed) > 20 and max(sailed) < SLOW_MPS + 0.2 and np.median(sailed) > SLOW_MPS - 0.3, sailed
+    # Judged once the boat follows the re-planned path (its progress on it reported) and has had
+    # 5 s (its clock) to slow from the cruise speed it had on the first path.
+    on_2 = [p for p in _states(tmp_path) if p["schema"] == "oceano.state/1" and p["sysid"] == 2
+            and p.get("mission", {}).get("path_id") == 2 and p["mission"]["current_index"] > 0
+            and not p["mission"]["finished"]]
+    sailed = [p["speed_mps"] for p in on_2 if p["t_s"] >= on_2[0]["t_s"] + 5.0]
+    assert len(sailed) > 10 and max(sailed) < SLOW_MPS + 0.2 and np.median(sailed) > SLOW_MPS - 0.3, sailed
     assert settled["mode"] == "HOLD" and settled["armed"] and settled["speed_mps"] < 0.3
     assert np.hypot(settled["x_m"] - WAYPOINTS_M[-1, 0], settled["y_m"] - WAYPOINTS_M[-1, 1]) < 3.0, settled
     assert "fence enabled" not in mp.text() and "fence breach" not in mp.text()
