@@ -61,6 +61,7 @@ from simulator.vehicle.missions import Reply as MissionReply
 from ..errors import CommandError
 from . import params as prm
 from .commands import Answer, Operate, goto, op_name, satisfied, set_mode, translate
+from .habits import change_speed, ends_in_hold
 from .params import Param
 from .streams import ClientStreams
 from .telemetry import VesselView, build
@@ -220,6 +221,8 @@ class Session:
     marks: list[int] = field(default_factory=list)  # their sub-waypoint indices on the path
     path_id: int | None = None
     reached: int = 0  # nav items reported reached
+    held_path_id: int | None = None  # the mission path whose end the GCS answered with HOLD
+    speed_mps: float | None = None  # a DO_CHANGE_SPEED's cruise speed for its mission (None: the limit)
     client: Hashable = None  # who spoke the mission protocol last (an upload's re-requests go there)
 
 
@@ -242,7 +245,10 @@ class ProxyStats:
     progress_sent: int = 0  # IN_PROGRESS answers, first, repeated and to retries
     missions_uploaded: int = 0
     missions_refused: int = 0
-    params_refused: int = 0
+    missions_held: int = 0  # an uploaded mission ended in AUTO: the GCS switched the boat to HOLD
+    speeds_refused: int = 0  # DO_CHANGE_SPEED over the vessel's limit, or refused by the planner: DENIED
+    params_refused: int = 0  # a PARAM_SET refused (read-only, or a value the verb refused)
+    params_unknown: int = 0  # a PARAM_SET or PARAM_REQUEST_READ of a parameter not in the table
     ftp_naks: int = 0
     unsigned_refused: int = 0  # with signing: an unsigned frame that asked for a change, dropped
     bad_signatures: int = 0  # signed with another key, replayed, or from the future
@@ -382,7 +388,7 @@ class ProxyCore:
                                  mav.MAVLINK_MSG_ID_SET_MODE, src, now_s)
         if msgid in (mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
                      mav.MAVLINK_MSG_ID_PARAM_SET):
-            return self._param(client, v, m, msgid, now_s)
+            return self._param(client, v, m, msgid, src, now_s)
         if msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
             return [self._ftp_nak(client, v, m, src)]
         if msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
@@ -409,6 +415,8 @@ class ProxyCore:
         if command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             msgid = int(p[0]) if math.isfinite(p[0]) else -1
             return [self._ack(client, v, command, client.streams.set_interval(msgid, p[1]), src)]
+        if command == mav.MAV_CMD_DO_CHANGE_SPEED:
+            return self._change_speed(client, v, p, src, now_s)
         return self._operate(client, v, translate(v, command, p, is_int, self.fleet.to_local), command, src, now_s)
 
     def _operate(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
@@ -525,28 +533,33 @@ class ProxyCore:
         return None
 
     # ------------------------------------------------------------------ parameters
-    def _param(self, client: Client, v: VesselView, m, msgid: int, now_s: float) -> list[Datagram]:
-        table = self.fleet.params(v.vid)
-        if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
-            return [self._to(client, v.sysid, prm.value_message(table, i)) for i in range(len(table))]
-        name = prm.param_name(m)
-        i = prm.find(table, name, m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1)
-        if i is None:
-            return []
-        if msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
-            why = None
-            if name in prm.SETTABLE and math.isfinite(m.param_value):
-                try:
-                    self.fleet.command({"verb": "set_rates", prm.SETTABLE[name]: float(m.param_value)}, now_s)
-                    table = self.fleet.params(v.vid)
-                except CommandError as exc:
-                    why = str(exc)
-            else:
-                why = f"{name} is read-only (GCS config)"
+    def _param(self, client: Client, v: VesselView, m, msgid: int, src: tuple[int, int],
+               now_s: float) -> list[Datagram]:
+        def set_rates(name: str, value: float) -> tuple[Param, ...]:
+            self.fleet.command({"verb": "set_rates", prm.SETTABLE[name]: value}, now_s)
+            return self.fleet.params(v.vid)
+
+        a = prm.answer(self.fleet.params(v.vid), m, msgid, src, set_rates)
+        self.stats.params_unknown += a.unknown
+        self.stats.params_refused += a.why is not None
+        msgs = a.messages if a.why is None else (a.messages[0], _text(a.why), *a.messages[1:])
+        return [self._to(client, v.sysid, msg) for msg in msgs]
+
+    def _change_speed(self, client: Client, v: VesselView, p: tuple, src: tuple[int, int],
+                      now_s: float) -> list[Datagram]:
+        """DO_CHANGE_SPEED within the vessel's limit (:func:`gcs.proxy.habits.change_speed`): the speed of
+        the uploaded mission, re-planned from the boat over the waypoints not yet reached."""
+        s, path = self._session(v.vid), self.fleet.path(v.vid)
+        result, why, speed_mps = change_speed(p, prm.value_of(self.fleet.params(v.vid), "CRUISE_SPEED"))
+        if speed_mps is not None:
+            before, s.speed_mps = s.speed_mps, speed_mps
+            if s.path_id is not None and path is not None and path[0] == s.path_id and not path[3]:
+                why = self._assign(s, v, [it for it in s.missions.items if it.seq in s.nav_seqs[s.reached:]], now_s)
             if why is not None:
-                self.stats.params_refused += 1
-                return [self._to(client, v.sysid, _text(why)), self._to(client, v.sysid, prm.value_message(table, i))]
-        return [self._to(client, v.sysid, prm.value_message(table, i))]
+                s.speed_mps, result = before, mav.MAV_RESULT_DENIED
+        self.stats.speeds_refused += why is not None
+        return [self._ack(client, v, mav.MAV_CMD_DO_CHANGE_SPEED, result, src)] + (
+            [self._to(client, v.sysid, _text(why))] if why is not None else [])
 
     def _ftp_nak(self, client: Client, v: VesselView, m, src: tuple[int, int]) -> Datagram:
         self.stats.ftp_naks += 1
@@ -597,9 +610,16 @@ class ProxyCore:
         if not nav:
             s.nav_seqs, s.marks, s.path_id, s.reached = [], [], None, 0
             return None
+        return self._assign(s, v, nav, now_s)
+
+    def _assign(self, s: Session, v: VesselView, nav: list[MissionItem], now_s: float) -> str | None:
+        """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if refused."""
         wps = np.array([self.fleet.to_local(it.x * 1e-7, it.y * 1e-7) for it in nav])
+        request = {"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}
+        if s.speed_mps is not None:
+            request["speed_mps"] = s.speed_mps
         try:
-            self.fleet.command({"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}, now_s)
+            self.fleet.command(request, now_s)
         except CommandError as exc:
             return str(exc)
         path = self.fleet.path(v.vid)
@@ -634,6 +654,17 @@ class ProxyCore:
             s.reached += 1
         return out
 
+    def _mission_ends(self, modes: dict[int, int | None], now_s: float) -> None:
+        """HOLD where an uploaded mission ended in AUTO, as ArduPilot Rover does (MIS_DONE_BEHAVE 0)."""
+        for vid, s in self.sessions.items():
+            if vid in modes and ends_in_hold(self.fleet.path(vid), s.path_id, modes[vid], s.held_path_id):
+                s.held_path_id = s.path_id  # once per mission, refused or not: no HOLD sent every tick
+                try:
+                    self.fleet.command({"verb": "hold", "vessel": vid}, now_s)
+                    self.stats.missions_held += 1
+                except CommandError:
+                    self.stats.commands_refused += 1
+
     # ------------------------------------------------------------------ time
     def _boot_ms(self, now_s: float) -> int:
         if self._boot_s is None:
@@ -652,6 +683,7 @@ class ProxyCore:
         boot_ms = self._boot_ms(now_s)
         reached = {v.sysid: self._reached(v) for v in self._views.values()}
         by_vid = {v.vid: v for v in self._views.values()}
+        self._mission_ends({vid: v.mode for vid, v in by_vid.items()}, now_s)  # gcs.proxy.habits
         for vid, s in self.sessions.items():
             c, v = self.clients.get(s.client), by_vid.get(vid)
             for ev in s.missions.tick(now_s):
