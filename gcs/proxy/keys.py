@@ -20,7 +20,7 @@ from dialect.signing import SigningKeyError, load_key
 
 from ..config import GcsConfig
 from ..errors import ConfigError
-from .core import ProxySigning
+from .signing import ProxySigning
 
 
 def proxy_signings(config: GcsConfig, fleet_key: bytes | None, vessel_keys: Mapping[int, bytes],
