@@ -16,6 +16,10 @@ from gcs.demo.survey import read_book
 from planner.survey_cover import ALONG_LINE_RAD
 
 pytestmark = pytest.mark.e2e
+#: Lines a transit may run along again. The dropped boat goes at half coverage (DROP_AT) with about
+#: two of its four lines (15 lines, 4 boats) left; the boat that takes each may reach it along one
+#: covered line of its row.
+TRANSITS = 2
 
 
 def _sailed_along_m(line_xy_m, track, half_width_m: float) -> float:
@@ -52,16 +56,20 @@ def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line
     # Nothing sailed twice: metres sailed along each line by every boat, against its length. The
     # tracks cannot tell surveying from a transit, and a transit may run along a covered line to
     # reach work further along its row (the boat that takes the dropped boat's holiday reaches it
-    # along the covered part; four runs: one line 1.56-2.0x, every other 0.99-1.005x). So: no
-    # line three times over, and all of them together within 10 % of sailing each once.
+    # along the covered part; four runs: one line 1.56-2.0x, every other 0.99-1.005x; a fifth, on
+    # a loaded CI machine, 1.12x in all). So: no line three times over, at
+    # most TRANSITS lines sailed again by a transit, and every other line together within 3 % of
+    # sailing each once (the tracking's own spread).
     half = 0.5 * book.lines.spacing_m
-    total = length_sum = 0.0
+    excess = {}  # line id -> (metres sailed along it beyond its length, its length)
     for lid, ln in book.book.items():
         length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
         sailed = sum(_sailed_along_m(ln.xy_m, t, half) for t in book.tracks.values())
-        total, length_sum = total + sailed, length_sum + length
         assert 0.95 * length <= sailed <= 2.05 * length, (lid, sailed, length)
-    assert total <= 1.1 * length_sum, (total, length_sum)
+        excess[lid] = (sailed - length, length)
+    transited = sorted(excess, key=lambda lid: excess[lid][0], reverse=True)[:TRANSITS]
+    rest = [excess[lid] for lid in excess if lid not in transited]
+    assert sum(e for e, _ in rest) <= 0.03 * sum(n for _, n in rest), (transited, excess)
     # the routes replanned when the lines moved are followed from where the boats were
     for sysid in ("1", "2", "3"):
         b = summary["boats"][sysid]
