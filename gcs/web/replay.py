@@ -39,8 +39,9 @@ def read_tlog_states(path: str | Path, fleet: str) -> list[tuple[float, Received
                                                       json.dumps(state).encode(), n)))
     except OSError as exc:
         raise ReplayFileError(f"{path}: {exc.strerror or exc}") from exc
-    except ValueError as exc:  # TlogError: a record that is not a frame
-        raise ReplayFileError(f"{path}: {exc}") from exc
+    except ValueError as exc:  # TlogError: a record that is not a frame, or no such log (it names the file)
+        text = str(exc)
+        raise ReplayFileError(text if str(path) in text else f"{path}: {text}") from exc
     return out
 
 

@@ -59,5 +59,5 @@ def test_a_tlog_that_is_not_one_is_a_replay_error(tmp_path: Path) -> None:
     bad.write_bytes(b"\x00" * 8 + b"not a mavlink frame at all")
     with pytest.raises(ReplayFileError, match="bad.tlog"):
         read_tlog_states(bad, "replayed")
-    with pytest.raises(ReplayFileError, match="No such file"):
+    with pytest.raises(ReplayFileError, match=r"none\.tlog: no such tlog, index \(none\.tlog\.index\) or rotated"):
         read_tlog_states(tmp_path / "none.tlog", "replayed")
