@@ -18,37 +18,37 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
-from pathlib import Path
-
-# This file's name would hide the gcs package when run as a script.
-sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
-
 import socket
 import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
 
-from dialect.messages import SampleBatch, Valid, VesselSample
-from dialect.stream import Encoder
-from gcs.demo import free_tcp_port, free_udp_port
-from gcs.vessel_id import vessel_id
+import numpy as np  # noqa: E402
 
+from dialect.stream import Encoder  # noqa: E402
+from fleet_load import EPOCH_S, PER_NETWORK, batch, cpu_s, start_gcs, stop  # noqa: E402
+from gcs.vessel_id import vessel_id  # noqa: E402
+
+# The subscriber writes each state's figures as it arrives (a run of minutes would leave it
+# millions of payloads to decode at the end, more than any timeout), and closes the file on SIGTERM.
 SUBSCRIBER = """
-import signal, sys, time, zenoh
+import json, signal, sys, threading, time, zenoh
 from gcs.bus import BusConfig
 conf = BusConfig.client((sys.argv[1],), fleet="bench").to_zenoh()
-got = []
-def on_state(sample):  # keep the callback light: decoded after the run
-    got.append((sample.payload.to_bytes(), time.time()))
-def finish(*_):
-    import json
-    with open(sys.argv[2], "w") as out:
-        for data, recv in got:
-            p = json.loads(data)
+out, lock = open(sys.argv[2], "w"), threading.Lock()
+def on_state(sample):
+    recv = time.time()
+    p = json.loads(sample.payload.to_bytes())
+    with lock:
+        if not out.closed:
             out.write(f"{p['vessel']} {p['t_s']} {recv} {p['wall_s']}\\n")
+def finish(*_):
+    with lock:
+        out.close()
     sys.exit(0)
 signal.signal(signal.SIGTERM, finish)
 with zenoh.open(conf) as session:
@@ -56,38 +56,6 @@ with zenoh.open(conf) as session:
     while True:
         time.sleep(1)
 """
-PER_NETWORK = 250
-EPOCH_S = 10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
-
-
-def _cpu_s(pid: int, task: int | None = None) -> float:
-    """CPU seconds of a process (or of one of its threads, ``task``)."""
-    path = f"/proc/{pid}/stat" if task is None else f"/proc/{pid}/task/{task}/stat"
-    with open(path) as f:
-        parts = f.read().rsplit(")", 1)[1].split()
-    return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _wait_started(pid: int, timeout_s: float = 60.0) -> None:
-    """Wait until the GCS has finished starting (imports, kernel load): its CPU goes idle."""
-    end = time.monotonic() + timeout_s
-    time.sleep(0.5)
-    while time.monotonic() < end:
-        before = _cpu_s(pid)
-        time.sleep(0.3)
-        if _cpu_s(pid) - before < 0.03:
-            return
-    raise SystemExit(f"the GCS (pid {pid}) was still busy starting after {timeout_s:g} s")
-
-
-def _batch(n: int, end_ms: int, batch: int, period_ms: int, rng) -> SampleBatch:
-    samples = []
-    for k in range(batch):
-        t = end_ms - (batch - 1 - k) * period_ms
-        x = 10.0 * n + 0.4 * t / 1000
-        samples.append(VesselSample(t, x + rng.normal(0, 0.5), 5.0 + rng.normal(0, 0.5), 0.4, 0.0, 0.0, 0.0,
-                                    0.0, 0.0, Valid.ALL))
-    return SampleBatch(tuple(samples))
 
 
 def main() -> None:
@@ -100,22 +68,10 @@ def main() -> None:
     if not 1 <= args.vessels <= PER_NETWORK * 100:
         raise SystemExit(f"--vessels: 1 to {PER_NETWORK * 100}")
     networks = -(-args.vessels // PER_NETWORK)
-    ports, zport = [free_udp_port() for _ in range(networks)], free_tcp_port()
-    links = [a for n, port in enumerate(ports) for a in ("--link", f"udpin:127.0.0.1:{port}?network={n}")]
-    gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", *links,
-                            "--zenoh-listen", f"tcp/127.0.0.1:{zport}", "--fleet", "bench", "--lost-after", "30"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _wait_started(gcs.pid)
     period_ms = int(1000 / args.rate)
     batch_period = args.batch / args.rate
-    # The subscriber is a process of its own, as a console is: its Python never competes with
-    # the load generator's for the interpreter lock, so the tail is the GCS's and Zenoh's.
-    out_file = Path(tempfile.gettempdir()) / f"oceano-bench-{os.getpid()}.txt"
-    sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, f"tcp/127.0.0.1:{zport}", str(out_file)],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rng = np.random.default_rng(0)
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
+    noise = iter(rng.normal(0, 0.5, (args.vessels * args.batch * int(args.seconds * args.rate / args.batch + 1), 2)))
     # vessel i is system (i % 250) + 1 on network i // 250
     vessels = [(divmod(i, PER_NETWORK)) for i in range(args.vessels)]
     encs = [Encoder(k + 1, 1) for _, k in vessels]
@@ -126,31 +82,38 @@ def main() -> None:
         for i, (network, k) in enumerate(vessels):
             offset_s = c * batch_period + i * batch_period / args.vessels
             end_ms = int(round((offset_s + EPOCH_S) * 1000))
-            frame = encs[i].encode(_batch(i + 1, end_ms, args.batch, period_ms, rng))
-            plan.append((offset_s, vessel_id(network, k + 1), end_ms, frame, ("127.0.0.1", ports[network])))
+            frame = encs[i].encode(batch(i + 1, end_ms, args.batch, period_ms, noise))
+            plan.append((offset_s, vessel_id(network, k + 1), end_ms, frame, network))
+    # The subscriber is a process of its own, as a console is: its Python never competes with
+    # the load generator's for the interpreter lock, so the tail is the GCS's and Zenoh's.
+    out_file = Path(tempfile.gettempdir()) / f"oceano-bench-{os.getpid()}.txt"
     sent_wall: dict[tuple[int, int], float] = {}
     sent_samples = 0
-    cpu0, main0 = _cpu_s(gcs.pid), _cpu_s(gcs.pid, gcs.pid)
-    try:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
+    gcs, ports, zport = start_gcs(args.vessels)
+    procs = [gcs]
+    try:  # every process started is stopped, whatever happens
+        sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, f"tcp/127.0.0.1:{zport}", str(out_file)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        procs.append(sub)
+        cpu0, main0 = cpu_s(gcs.pid), cpu_s(gcs.pid, gcs.pid)
         time.sleep(1.5)
-        gen0, sub0 = time.process_time(), _cpu_s(sub.pid)
+        gen0, sub0 = time.process_time(), cpu_s(sub.pid)
         start = time.monotonic()
-        for offset_s, vid, end_ms, frame, dest in plan:
+        for offset_s, vid, end_ms, frame, network in plan:
             delay = start + offset_s - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
             sent_wall[(vid, end_ms)] = time.time()
-            sock.sendto(frame, dest)
+            sock.sendto(frame, ("127.0.0.1", ports[network]))
             sent_samples += args.batch
         gen_cpu = time.process_time() - gen0
         time.sleep(2.0)
+        cpu, main_cpu = cpu_s(gcs.pid) - cpu0, cpu_s(gcs.pid, gcs.pid) - main0
+        sub_cpu = cpu_s(sub.pid) - sub0
     finally:
-        cpu, main_cpu = _cpu_s(gcs.pid) - cpu0, _cpu_s(gcs.pid, gcs.pid) - main0
-        sub_cpu = _cpu_s(sub.pid) - sub0
-        sub.terminate()
-        sub.wait(10)
-        gcs.terminate()
-        gcs.wait(10)
+        stop(*reversed(procs))
         sock.close()
     latencies, in_gcs, sent_at, received = [], [], [], 0
     for line in out_file.read_text().splitlines():

@@ -306,7 +306,7 @@ class GcsCore(Replanning):
                 v.last_boot_ms = samples[-1].time_boot_ms
                 pending.setdefault(vid, []).extend(samples)
                 if v.ages is None:
-                    v.ages = downlink.SampleAges()
+                    v.ages = downlink.SampleAges(self.config.sample_age_window)
                 v.ages.add(now_s, (s.t_s for s in samples))
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 ack = dm.PathAck.from_mavlink(msg)

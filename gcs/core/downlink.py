@@ -11,7 +11,7 @@ how old its samples are when fused; :func:`plan_summary`: a plan for the GCS sum
 from __future__ import annotations
 
 import math
-from collections import deque
+from array import array
 from collections.abc import Iterable
 from dataclasses import replace
 
@@ -24,30 +24,45 @@ from .model import Vessel
 
 
 class SampleAges:
-    """How old a vessel's samples are when they reach the fusion (s), bounded in memory.
+    """How old a vessel's samples are when they reach the fusion (s), in a fixed ring of the last ``keep``.
 
     The vessel's clock is its own (time since it booted), so an age is measured against the
     freshest sample seen: ``lag = arrival - sample time`` holds the clock offset, and
     ``lag - min(lag)`` is how much older than the freshest sample this one is. The freshest
     is the last sample of a frame, received an airtime after it was taken (60 ms at 9600 baud),
     which is added back as the floor.
+
+    The ring is one C array of ``keep`` doubles, allocated whole on the first sample: 8 B a sample
+    kept, and no growth after. (A ``deque`` of 4 096 Python floats cost ~40 B a sample and kept
+    filling for 14 minutes at 5 Hz: 160 MB for 1 000 vessels, the "leak" of issue 30.)
     """
 
-    def __init__(self, keep: int = 4096, floor_s: float = 0.06) -> None:
-        self._lags: deque[float] = deque(maxlen=keep)
+    def __init__(self, keep: int = 1024, floor_s: float = 0.06) -> None:
+        if keep < 1:
+            raise ValueError(f"keep={keep!r}: must be >= 1")
+        self._lags = array("d", bytes(8 * keep))
+        self._next = 0  # samples added, all time; the ring's next index is this modulo keep
         self._min = math.inf
         self.floor_s = floor_s
 
     def add(self, arrival_s: float, sample_times_s: Iterable[float]) -> None:
+        lags, keep = self._lags, len(self._lags)
         for t in sample_times_s:
             lag = arrival_s - t
-            self._lags.append(lag)
-            self._min = min(self._min, lag)
+            lags[self._next % keep] = lag
+            self._next += 1
+            if lag < self._min:
+                self._min = lag
+
+    def __len__(self) -> int:
+        """Lags held (at most ``keep``)."""
+        return min(self._next, len(self._lags))
 
     def percentile(self, q: float) -> float | None:
-        if not self._lags:
+        if not self._next:
             return None
-        return round(float(np.percentile(np.fromiter(self._lags, float), q)) - self._min + self.floor_s, 3)
+        held = np.frombuffer(self._lags, dtype=float)[:len(self)]
+        return round(float(np.percentile(held, q)) - self._min + self.floor_s, 3)
 
 
 def plan_summary(plan) -> dict:

@@ -113,6 +113,8 @@ class CoreConfig:
     #: often a window is offered while nobody is joining (every so many cycles).
     join_minislot_s: float = 0.03
     join_every_cycles: int = 3
+    #: Samples per vessel whose age the sample-age percentile is taken over (a fixed ring: 8 B each).
+    sample_age_window: int = 1024
 
     @property
     def steps(self) -> tuple[int, ...]:
