@@ -152,9 +152,16 @@ class Fusion:
         return self._slot[vid]
 
     def reset(self, vid: int) -> None:
-        """Forget a vessel's estimate (it rebooted: its clock went back)."""
+        """Forget a vessel's estimate (it rebooted: its clock went back); its filter slot is free for another."""
+        self._gated.pop(vid, None)
         if vid in self._slot:
             self._filter(vid).remove(self._slot.pop(vid))
+
+    def forget(self, vid: int) -> None:
+        """Forget a vessel altogether (gone for the retention time): nothing of it is kept, so the
+        fusion's memory is bounded by the vessels on the link, not by every vessel ever heard."""
+        self.reset(vid)
+        self._standard.discard(vid)
 
     def last_time(self, vid: int) -> float | None:
         if vid not in self._slot:

@@ -462,7 +462,9 @@ class GcsService:
         """Say once that a mission finished, and the fleet summary every summary period."""
         if now_s >= self._next_finished_check:
             self._next_finished_check = now_s + FINISHED_CHECK_S
-            for key in sorted(self._finished_paths() - self._finished_said):
+            finished = self._finished_paths()
+            self._finished_said &= finished  # the paths vessels hold now: bounded by the fleet, not the season
+            for key in sorted(finished - self._finished_said):
                 self._finished_said.add(key)
                 v = self.core.vessels[key[0]]
                 words.info("%s finished its mission (path %d, %d sub-waypoints)", v.name, key[1], v.path.total)

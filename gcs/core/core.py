@@ -420,7 +420,7 @@ class GcsCore(Replanning):
         """
         v = self.vessels.pop(vid, None)
         self.registry.forget(vid)
-        self.fusion.reset(vid)
+        self.fusion.forget(vid)
         self._pending.pop(vid, None)
         self._standard_seq.pop(vid, None)
         self.dirty.discard(vid)
