@@ -24,6 +24,7 @@ import argparse
 import itertools
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -113,6 +114,7 @@ def main() -> None:
     ap.add_argument("--every-s", type=float, default=10.0, help="resident sizes sampled this often (s)")
     ap.add_argument("--bound-mb", type=float, default=1.0, help="fail above this GCS slope, MB per 10 min")
     ap.add_argument("--no-files", action="store_true", help="no tlog and no state DB (as issue 30 measured)")
+    ap.add_argument("--no-subscriber", action="store_true", help="nobody subscribes to the states (no latency)")
     args = ap.parse_args()
     if not 1 <= args.vessels <= PER_NETWORK * 100:
         raise SystemExit(f"--vessels: 1 to {PER_NETWORK * 100}")
@@ -142,8 +144,10 @@ def main() -> None:
         start = time.time() + 3.0  # the subscriber's start-up fits in this
         plan_file.write_text(json.dumps({"start_wall_s": start, "epoch_ms": int(EPOCH_S * 1000), "batch_ms": batch_ms,
                                          "window_s": 60.0, "phase_ms": dict(zip(vids, phase_ms))}))
-        sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, str(zport), str(sub_out), str(plan_file)],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        sub_cmd = [sys.executable, "-c", "import time; time.sleep(1e9)"] if args.no_subscriber else \
+            [sys.executable, "-c", SUBSCRIBER, str(zport), str(sub_out), str(plan_file)]
+        with open(folder / "subscriber.err", "w") as err:
+            sub = subprocess.Popen(sub_cmd, stdout=subprocess.DEVNULL, stderr=err)
         procs.append(sub)
         next_sample, end = start, start + args.minutes * 60
         cycle = 0
@@ -165,18 +169,18 @@ def main() -> None:
                     next_sample += args.every_s
                     samples.append((now - start, rss_mb(gcs.pid), rss_mb(sub.pid), rss_mb(os.getpid()),
                                     _file_mb(db), _file_mb(wal), _file_mb(tlog)))
-                    if gcs.poll() is not None:
-                        raise SystemExit(f"the GCS ended during the run (exit {gcs.returncode})")
+                    for name, p in (("GCS", gcs), ("subscriber", sub)):
+                        if p.poll() is not None:
+                            err = (folder / "subscriber.err").read_text()[-2000:] if p is sub else ""
+                            raise SystemExit(f"the {name} ended during the run (exit {p.returncode}) {err}")
             cycle += 1
         time.sleep(2.0)  # the last states reach the subscriber
     finally:
         stop(*reversed(procs))
         sock.close()
-    rows = [json.loads(line) for line in sub_out.read_text().splitlines()] if sub_out.exists() else []
+        rows = [json.loads(line) for line in sub_out.read_text().splitlines()] if sub_out.exists() else []
+        shutil.rmtree(folder)
     _report(args, np.array(samples), rows, lateness, sent)
-    for f in folder.iterdir():
-        f.unlink()
-    folder.rmdir()
     gcs_slope = _slope(*_after_warmup(np.array(samples), args.warmup_minutes, 1))[0]
     if not gcs_slope <= args.bound_mb:
         print(f"FAIL: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min (bound {args.bound_mb:g})")
@@ -206,9 +210,9 @@ def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], s
     span_min = (s[-1, 0] - s[0, 0]) / 60
     for name, col in (("state DB", 4), ("WAL", 5), ("tlog", 6)):
         print(f"{name}: {s[0, col]:.2f} -> {s[-1, col]:.2f} MB ({(s[-1, col] - s[0, col]) / max(span_min, 1e-9):.2f} MB/min)")
-    full = [r for r in rows if r.get("n")]
+    full = [r for r in rows if r.get("n") and (r["window"] + 1) * 60 <= args.minutes * 60]  # not the drain's
     if len(full) >= 2:
-        first, last = full[0], full[-2] if len(full) > 2 else full[-1]  # the very last window is cut short
+        first, last = full[0], full[-1]
         print(f"latency planned send -> subscriber, p99: first minute {first['p99_ms']:.1f} ms (n={first['n']}), "
               f"last full minute {last['p99_ms']:.1f} ms (n={last['n']}); in the GCS (-> put) "
               f"{first['gcs_p99_ms']:.1f} / {last['gcs_p99_ms']:.1f} ms")
