@@ -20,6 +20,7 @@ import numpy as np
 from dialect import messages as dm
 from dialect._generated import oceano as mav
 
+from ..errors import ConfigError
 from .model import Vessel
 
 
@@ -39,7 +40,7 @@ class SampleAges:
 
     def __init__(self, keep: int = 1024, floor_s: float = 0.06) -> None:
         if keep < 1:
-            raise ValueError(f"keep={keep!r}: must be >= 1")
+            raise ConfigError(f"sample age window keep={keep!r}: must be >= 1")
         self._lags = array("d", bytes(8 * keep))
         self._next = 0  # samples added, all time; the ring's next index is this modulo keep
         self._min = math.inf

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from dialect.telemetry_codec import FULL_STEPS, steps_for_sigma
 from planner import GeoOrigin, VehicleLimits
 
+from ..errors import ConfigError
 from ..fusion import FusedState
 from ..linkplan import DEFAULT_GUARD_S, DEFAULT_SIGMAS
 from ..uplink import CommandUplink, UplinkTiming
@@ -115,6 +116,11 @@ class CoreConfig:
     join_every_cycles: int = 3
     #: Samples per vessel whose age the sample-age percentile is taken over (a fixed ring: 8 B each).
     sample_age_window: int = 1024
+
+    def __post_init__(self) -> None:
+        w = self.sample_age_window
+        if isinstance(w, bool) or not isinstance(w, int) or w < 1:
+            raise ConfigError(f"sample_age_window={w!r}: must be a whole number of samples >= 1")
 
     @property
     def steps(self) -> tuple[int, ...]:

@@ -19,6 +19,7 @@ from dialect.messages import SampleBatch, Valid, VesselSample
 from dialect.stream import Encoder
 from gcs.core import CoreConfig, GcsCore
 from gcs.core.downlink import SampleAges
+from gcs.errors import ConfigError
 from gcs.fusion import Fusion
 
 RATE_HZ, BATCH = 5, 5  # one frame of 5 samples a second per vessel, as benchmarks/gcs.py sends
@@ -84,8 +85,10 @@ def test_sample_ages_keep_a_fixed_ring_of_the_latest() -> None:
     ages.add(200.0, [190.0] * 20)  # 10 s lags, more than the ring holds: the 1 s lag is pushed out
     assert len(ages) == 8
     assert ages.percentile(50) == 9.0  # ages over the 8 held, against the least lag ever seen
-    with pytest.raises(ValueError, match="keep"):
+    with pytest.raises(ConfigError, match="keep"):
         SampleAges(keep=0)
+    with pytest.raises(ConfigError, match="sample_age_window"):
+        CoreConfig(sample_age_window=0)
 
 
 def test_a_forgotten_vessel_leaves_nothing_in_the_fusion() -> None:
