@@ -308,7 +308,7 @@ class GcsCore(Replanning):
                 samples = self._boot_clock(v, samples, actions)
                 pending.setdefault(vid, []).extend(samples)
                 if v.ages is None:
-                    v.ages = downlink.SampleAges()
+                    v.ages = downlink.SampleAges(self.config.sample_age_window)
                 v.ages.add(now_s, (s.t_s for s in samples))
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 ack = dm.PathAck.from_mavlink(msg)
@@ -422,7 +422,7 @@ class GcsCore(Replanning):
         """
         v = self.vessels.pop(vid, None)
         self.registry.forget(vid)
-        self.fusion.reset(vid)
+        self.fusion.forget(vid)
         self._pending.pop(vid, None)
         self._standard_seq.pop(vid, None)
         self.dirty.discard(vid)
