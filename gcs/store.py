@@ -493,18 +493,7 @@ class Store:
                 log.error("state DB %s: %s", self.path, self.last_error)
                 continue
             rows.append((r.network, text))
-        if not rows:
-            return
-        db = self._connection()
-        try:
-            db.execute("BEGIN")
-            db.executemany("INSERT OR REPLACE INTO channel(network, doc) VALUES (?, ?)", rows)
-            db.execute("COMMIT")
-        except sqlite3.Error as exc:
-            self._rollback()
-            raise self._save_failed(exc) from exc
-        self.writes += 1
-        self._checkpoint_if_due()
+        self._replace_rows("INSERT OR REPLACE INTO channel(network, doc) VALUES (?, ?)", rows)
 
     def save_surveys(self, docs: dict[str, dict]) -> None:
         """Write these survey records in one transaction; a record that would not load is not
@@ -520,12 +509,16 @@ class Store:
                 log.error("state DB %s: survey %r not saved (it would not load): %s", self.path, sid, exc)
                 continue
             rows.append((sid, text))
+        self._replace_rows("INSERT OR REPLACE INTO survey(id, doc) VALUES (?, ?)", rows)
+
+    def _replace_rows(self, sql: str, rows: list[tuple]) -> None:
+        """Run ``sql`` for ``rows`` in one transaction (nothing when there are none); raises StoreError."""
         if not rows:
             return
         db = self._connection()
         try:
             db.execute("BEGIN")
-            db.executemany("INSERT OR REPLACE INTO survey(id, doc) VALUES (?, ?)", rows)
+            db.executemany(sql, rows)
             db.execute("COMMIT")
         except sqlite3.Error as exc:
             self._rollback()

@@ -50,6 +50,23 @@ def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.P
                 stream.close()
 
 
+
+def read_states(path: Path) -> list[dict]:
+    """The fused states (``oceano.state/1``) a GCS's ``--states-out`` file holds so far: a line a
+    kill cut short, or one being written, is skipped; no file yet is no state."""
+    import json
+
+    out = []
+    for line in path.read_text().splitlines() if path.exists() else []:
+        try:
+            p = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if p.get("schema") == "oceano.state/1":
+            out.append(p)
+    return out
+
+
 def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
     """``pred()``'s first true value, polled every 0.1 s; fails if one of ``procs`` exits or time runs out."""
     end = time.monotonic() + timeout_s

@@ -16,7 +16,7 @@ import pytest
 
 from gcs.bus import BusConfig, FleetBus, send_command
 from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY, leg_mission, mavlink_listener
+from tests.procs import PY, leg_mission, mavlink_listener, read_states
 
 pytestmark = pytest.mark.e2e
 
@@ -136,16 +136,6 @@ MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="takeover te
 SPEED = 10.0
 
 
-def _states(path: Path) -> list[dict]:
-    out = []
-    for line in path.read_text().splitlines() if path.exists() else []:
-        try:
-            p = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # a line cut by the kill
-        if p.get("schema") == "oceano.state/1":
-            out.append(p)
-    return out
 
 
 def _last_by_vessel(states: list[dict]) -> dict[int, dict]:
@@ -187,7 +177,7 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
                              "--gcs-timeout", "30"], tmp_path / "sim.log"))
 
         def progressed() -> dict | None:
-            last = _last_by_vessel(_states(tmp_path / "alpha.jsonl"))
+            last = _last_by_vessel(read_states(tmp_path / "alpha.jsonl"))
             ok = len(last) == 2 and all(s.get("mission", {}).get("progress", 0) > 0.25 for s in last.values())
             return last if ok else None
 
@@ -202,13 +192,13 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
         primary.wait()
         killed_at = time.time()
         procs.remove(primary)
-        before = _last_by_vessel(_states(tmp_path / "alpha.jsonl"))
+        before = _last_by_vessel(read_states(tmp_path / "alpha.jsonl"))
         held = {vid: s["mission"]["held_end"] for vid, s in before.items()}
         path_ids = {vid: s["mission"]["path_id"] for vid, s in before.items()}
         assert all(h > 0 for h in held.values()), held
 
         def finished() -> bool:
-            last = _last_by_vessel(_states(tmp_path / "bravo.jsonl"))
+            last = _last_by_vessel(read_states(tmp_path / "bravo.jsonl"))
             return len(last) == 2 and all(s.get("mission", {}).get("finished") for s in last.values())
 
         _until(finished, 180, procs, "both missions finished under the standby")

@@ -13,7 +13,7 @@ import pytest
 
 from gcs.demo import free_tcp_port, free_udp_port
 from gcs.tlog import read_tlog
-from tests.procs import PY, leg_mission
+from tests.procs import PY, leg_mission, read_states
 
 pytestmark = pytest.mark.e2e
 
@@ -21,18 +21,6 @@ MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="restart tes
 SPEED = 10.0
 
 
-def _states(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    out = []
-    for line in path.read_text().splitlines():
-        try:
-            p = json.loads(line)
-        except json.JSONDecodeError:
-            continue
-        if p.get("schema") == "oceano.state/1":
-            out.append(p)
-    return out
 
 
 def _wait(pred, timeout_s: float, procs) -> None:
@@ -66,14 +54,14 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
     second = None
     try:
         def progressed() -> bool:
-            s = _states(tmp_path / "run1.jsonl")
+            s = read_states(tmp_path / "run1.jsonl")
             return bool(s) and s[-1].get("mission", {}).get("progress", 0) > 0.3
         _wait(progressed, 120, [first, sim])
-        held_before = _states(tmp_path / "run1.jsonl")[-1]["mission"]["held_end"]
+        held_before = read_states(tmp_path / "run1.jsonl")[-1]["mission"]["held_end"]
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         killed_at = time.time()
-        n_run1 = len(_states(tmp_path / "run1.jsonl"))
+        n_run1 = len(read_states(tmp_path / "run1.jsonl"))
         # Every frame received up to the kill is in the tlog: replaying it gives at least the
         # states the killed process had published.
         from gcs.replay import replay_states
@@ -84,10 +72,10 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
         second = gcs(tmp_path / "run2.jsonl", tmp_path / "summary2.json")
 
         def finished() -> bool:
-            s = _states(tmp_path / "run2.jsonl")
+            s = read_states(tmp_path / "run2.jsonl")
             return bool(s) and bool(s[-1].get("mission", {}).get("finished"))
         _wait(finished, 180, [second, sim])
-        resumed = _states(tmp_path / "run2.jsonl")
+        resumed = read_states(tmp_path / "run2.jsonl")
         assert resumed[0]["mission"]["held_end"] >= held_before  # restored, not replanned from 0
         assert {s["mission"]["path_id"] for s in resumed} == {1}  # the same path, not a new one
     finally:

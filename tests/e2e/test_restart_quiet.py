@@ -23,7 +23,7 @@ from dialect._generated import oceano as mav
 from dialect.stream import Frame, FrameParser
 from gcs.demo import free_udp_port
 from gcs.tlog import read_tlog
-from tests.procs import leg_mission, oceano_process, wait_until
+from tests.procs import leg_mission, oceano_process, read_states, wait_until
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(420)]
 
@@ -34,20 +34,10 @@ CYCLE_S = 1.0  # the plan's cycle (GCS seconds) for 3 boats at 5 Hz
 CHECKED_CYCLES = 40  # cycles of the restarted GCS whose frames are judged
 
 
-def _states(path: Path) -> list[dict]:
-    out = []
-    for line in path.read_text().splitlines() if path.exists() else []:
-        try:
-            p = json.loads(line)
-        except json.JSONDecodeError:
-            continue  # the line a kill -9 cut short
-        if p.get("schema") == "oceano.state/1":
-            out.append(p)
-    return out
 
 
 def _latest(path: Path) -> dict[int, dict]:
-    return {s["vessel"]: s for s in _states(path)}
+    return {s["vessel"]: s for s in read_states(path)}
 
 
 def _frames(tlog: Path) -> list[tuple[float, Frame]]:
