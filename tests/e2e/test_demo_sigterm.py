@@ -92,7 +92,10 @@ def test_sigterm_stops_every_child_writes_the_summary_and_frees_the_ports(tmp_pa
         children = _children(demo.pid)
         names = sorted(args[3] for args in children.values())
         ports = _ports(list(children.values())) | {("tcp", zport)}
-        assert not any(_free(kind, port) for kind, port in ports), ports  # in use while it runs
+        # in use while it runs (the web console binds its port only once it has reached the fleet's
+        # Zenoh router, which may come after the first state on a loaded machine)
+        wait_until(lambda: not any(_free(kind, port) for kind, port in ports),
+                   f"every port of {sorted(ports)} in use", [demo])
         demo.send_signal(signal.SIGTERM)
         t0 = time.monotonic()
         wait_until(lambda: not any(_alive(pid, args) for pid, args in children.items()), "the children to stop",
