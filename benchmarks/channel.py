@@ -37,6 +37,7 @@ from dialect.budget import ARDUPILOT_STREAM_HZ, LinkParams, realistic_samples, s
 from dialect.codec import SAMPLE_FIELDS  # noqa: E402
 from dialect.messages import SampleBatch, Telemetry  # noqa: E402
 from dialect.stream import Frame, FrameParser  # noqa: E402
+from dialect.units import BYTES_PER_S  # noqa: E402
 from gcs.core import CoreConfig, GcsCore  # noqa: E402
 from gcs.linkplan import DEFAULT_STEPS, VesselTraffic, batch_frame_bytes, plan_channel, telemetry_frame_bytes  # noqa: E402
 from gcs.sitl.harness import Harness  # noqa: E402
@@ -45,7 +46,7 @@ from simulator.fleet import SimFleet  # noqa: E402
 from simulator.radio import RadioChannel, RadioParams  # noqa: E402
 from simulator.vehicle.config import VehicleConfig  # noqa: E402
 
-BPS = 960.0  # 9600 baud 8N1
+BPS = BYTES_PER_S  # 9600 baud 8N1
 USABLE = 0.85 * BPS
 
 

@@ -12,11 +12,12 @@ from __future__ import annotations
 import argparse
 
 from dialect.budget import LinkParams, format_table, measure
+from dialect.units import BAUD
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--baud", type=int, default=9600)
+    parser.add_argument("--baud", type=int, default=BAUD)
     parser.add_argument("--rate", type=float, default=5.0)
     parser.add_argument("--batch", type=int, default=5)
     args = parser.parse_args()

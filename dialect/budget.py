@@ -24,8 +24,8 @@ from ._generated import oceano as mav
 from .errors import DialectRangeError
 from .messages import SampleBatch, Valid, VesselSample
 from .stream import Encoder
+from .units import BAUD, BITS_PER_BYTE_8N1, G_MPS2, bytes_per_s, compass_cdeg, compass_rad, deg_to_e7
 
-BITS_PER_BYTE_8N1 = 10
 BENCH_KEY = bytes(range(32))
 HIGH_LATENCY2_MISSING = ("vx", "vy", "ax", "ay", "yaw_rate")
 """What HIGH_LATENCY2 cannot carry of a sample (it has ground speed, not velocity components;
@@ -40,7 +40,7 @@ _M_PER_DEG_LAT = 111_320.0
 class LinkParams:
     """Parameters of a budget: channel, telemetry rate and what must stay free."""
 
-    baud: int = 9600
+    baud: int = BAUD
     rate_hz: float = 5.0
     batch_len: int = 5
     uplink_reserve: float = 0.15
@@ -61,7 +61,7 @@ class LinkParams:
     @property
     def bytes_per_s(self) -> float:
         """Channel capacity with 8N1 framing (10 bits on the air per byte)."""
-        return self.baud / BITS_PER_BYTE_8N1
+        return bytes_per_s(self.baud)
 
 
 @dataclass(frozen=True)
@@ -106,14 +106,14 @@ def realistic_samples(n: int = 200, rate_hz: float = 5.0, seed: int = 7) -> list
 def _standard_frames(enc: Encoder, s: VesselSample) -> list[bytes]:
     lat = _LAT0_DEG + s.y_m / _M_PER_DEG_LAT
     lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
-    compass = (math.pi / 2 - s.heading_rad) % (2 * math.pi)  # NED yaw, clockwise from north
+    compass = compass_rad(s.heading_rad)  # NED yaw, clockwise from north
     gpi = mav.MAVLink_global_position_int_message(
-        s.time_boot_ms, round(lat * 1e7), round(lon * 1e7), 43_000, 150, round(s.vy_mps * 100),
+        s.time_boot_ms, deg_to_e7(lat), deg_to_e7(lon), 43_000, 150, round(s.vy_mps * 100),
         round(s.vx_mps * 100), 2, round(math.degrees(compass) * 100) % 36000)
     att = mav.MAVLink_attitude_message(s.time_boot_ms, 0.021, -0.013, compass - math.pi, 0.004, -0.002,
                                       -s.yaw_rate_radps)
     imu = mav.MAVLink_scaled_imu_message(
-        s.time_boot_ms, round(s.ax_body_mps2 / 9.80665 * 1000), round(-s.ay_body_mps2 / 9.80665 * 1000), -1003,
+        s.time_boot_ms, round(s.ax_body_mps2 / G_MPS2 * 1000), round(-s.ay_body_mps2 / G_MPS2 * 1000), -1003,
         3, -1, round(-s.yaw_rate_radps * 1000), 212, -37, 418, 1850)
     return [enc.encode(m) for m in (gpi, att, imu)]
 
@@ -121,10 +121,10 @@ def _standard_frames(enc: Encoder, s: VesselSample) -> list[bytes]:
 def _high_latency2_frame(enc: Encoder, s: VesselSample) -> bytes:
     lat = _LAT0_DEG + s.y_m / _M_PER_DEG_LAT
     lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
-    compass_deg = math.degrees((math.pi / 2 - s.heading_rad) % (2 * math.pi))
+    compass_deg = math.degrees(compass_rad(s.heading_rad))
     msg = mav.MAVLink_high_latency2_message(
-        s.time_boot_ms, mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 10, round(lat * 1e7),
-        round(lon * 1e7), 43, 0, int(compass_deg / 2) % 180, int(compass_deg / 2) % 180, 12, 40, 0, 0,
+        s.time_boot_ms, mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 10, deg_to_e7(lat),
+        deg_to_e7(lon), 43, 0, int(compass_deg / 2) % 180, int(compass_deg / 2) % 180, 12, 40, 0, 0,
         round(math.hypot(s.vx_mps, s.vy_mps) * 5), 3, 12, 8, 12, 9, 0, 78, 4, 0, 0, 0, 0)
     return enc.encode(msg)
 
@@ -155,11 +155,11 @@ def _stream_frame(enc: Encoder, name: str, s: VesselSample) -> bytes:
     lat = _LAT0_DEG + s.y_m / _M_PER_DEG_LAT
     lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
     speed = math.hypot(s.vx_mps, s.vy_mps)
-    cdeg = round(math.degrees((math.pi / 2 - s.heading_rad) % (2 * math.pi)) * 100) % 36000
+    cdeg = compass_cdeg(s.heading_rad)
     if name == "VFR_HUD":
         msg = mav.MAVLink_vfr_hud_message(speed, speed, cdeg // 100, 40, 0.0, 0.0)
     elif name == "GPS_RAW_INT":
-        msg = mav.MAVLink_gps_raw_int_message(s.time_boot_ms * 1000, 3, round(lat * 1e7), round(lon * 1e7), 43_000,
+        msg = mav.MAVLink_gps_raw_int_message(s.time_boot_ms * 1000, 3, deg_to_e7(lat), deg_to_e7(lon), 43_000,
                                               80, 120, round(speed * 100), cdeg, 12)
     elif name == "SYS_STATUS":
         msg = mav.MAVLink_sys_status_message(0x3F, 0x3F, 0x3F, 100, 12600, 150, 95, 0, 0, 0, 0, 0, 0)

@@ -24,6 +24,7 @@ from . import codec
 from . import telemetry_codec as tc
 from ._generated import oceano as mav
 from .errors import DialectDecodeError, DialectRangeError
+from .units import DEG_PER_E7, e7_to_deg
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mav.MAV_COMP_ID_MISSIONPLANNER
@@ -260,14 +261,14 @@ class Origin:
         return mav.MAVLink_oceano_origin_message(
             _check_int("target_system", self.target_system, 0, 255),
             _check_int("target_component", self.target_component, 0, 255),
-            _quantize_int("lat_deg", self.lat_deg, 1e-7, -900_000_000, 900_000_000),
-            _quantize_int("lon_deg", self.lon_deg, 1e-7, -1_800_000_000, 1_800_000_000),
+            _quantize_int("lat_deg", self.lat_deg, DEG_PER_E7, -900_000_000, 900_000_000),
+            _quantize_int("lon_deg", self.lon_deg, DEG_PER_E7, -1_800_000_000, 1_800_000_000),
             _quantize_int("alt_m", self.alt_m, 1e-3, -(2**31), 2**31 - 1),
         )
 
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_origin_message) -> Origin:
-        return cls(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3, msg.target_system,
+        return cls(e7_to_deg(msg.latitude), e7_to_deg(msg.longitude), msg.altitude * 1e-3, msg.target_system,
                    msg.target_component)
 
 
@@ -282,7 +283,7 @@ class PathWindow:
     first_index : int
         Index of the first point in the path.
     points : numpy.ndarray
-        Shape (n, 3): x m, y m, speed reference m/s; 1 <= n <= 40.
+        Shape (n, 3): x m, y m, speed reference m/s; 1 <= n <= ``codec.WINDOW_MAX_POINTS`` (40).
     flags : int
         ``WINDOW_LAST`` / ``WINDOW_NEW_PATH`` bits.
     """

@@ -105,6 +105,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 from msgspec import Meta
 
+from dialect.codec import WINDOW_MAX_POINTS
 from planner import GeoOrigin
 
 from .bus.gate import LOOPBACK
@@ -254,7 +255,7 @@ class RegistryConfig(_Table):
 
 class PlannerConfig(_Table):
     spacing_m: Positive = _CORE.spacing_m
-    window_points: Annotated[int, Meta(ge=1, le=40)] = _CORE.window_points
+    window_points: Annotated[int, Meta(ge=1, le=WINDOW_MAX_POINTS)] = _CORE.window_points
 
 
 class AdmissionConfig(_Table):

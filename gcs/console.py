@@ -30,7 +30,8 @@ from gcs.bus.keys import (ALIVE, KINDS, check_fleet, parse_claim_key, parse_gcs_
                           parse_vessel_key)
 from gcs.bus.mesh import Claim, winners
 from gcs.bus.payloads import SCHEMAS, SURVEY_SCHEMAS
-from gcs.vessel_id import STRIDE
+from dialect.units import compass_deg as _compass_deg
+from gcs.vessel_id import network_of
 
 _COLUMNS = (
     # (title, width); numbers right-aligned, text left-aligned.
@@ -74,7 +75,7 @@ def compass_deg(heading_rad: float) -> float:
     compass heading labelled ``hdg (compass)°``; the payloads and the dialect carry ENU yaw in
     radians (``heading_rad``), converted here at the edge.
     """
-    deg = (90.0 - math.degrees(heading_rad)) % 360.0
+    deg = _compass_deg(heading_rad)
     return 0.0 if deg >= 359.95 else deg
 
 
@@ -250,7 +251,7 @@ class FleetView:
 
     def owner(self, vid: int) -> str | None:
         """The GCS that owns vessel ``vid``'s network now, or None."""
-        c = self.owned.get(vid // STRIDE)
+        c = self.owned.get(network_of(vid))
         return None if c is None else c.name
 
     def presence_synced(self) -> None:

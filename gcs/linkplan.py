@@ -25,9 +25,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from dialect import telemetry_codec as tc
-from dialect.budget import BITS_PER_BYTE_8N1, realistic_samples
+from dialect.budget import realistic_samples
 from dialect.messages import LinkPlan, SampleBatch, Telemetry
 from dialect.stream import Encoder
+from dialect.units import BAUD, bytes_per_s
 
 from .errors import LinkPlanError
 
@@ -148,7 +149,7 @@ def _vessel_bytes_per_cycle(cycle_s: float, rate_hz: float, batch_len: int, sign
     return raw * (1.0 + margin)
 
 
-def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz: float = 5.0,
+def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = BAUD, rate_hz: float = 5.0,
                  cycle_s: float = 1.0, uplink_reserve: float = 0.15, guard_s: float = DEFAULT_GUARD_S,
                  margin: float = 0.05, signed: bool = False, plan_id: int = 1, max_cycle_s: float = 4.0,
                  min_rate_hz: float = 1.0, steps: tuple[int, ...] = DEFAULT_STEPS,
@@ -169,7 +170,7 @@ def plan_channel(vessels: Sequence[VesselTraffic], *, baud: int = 9600, rate_hz:
     if encoding not in ("telemetry", "batch"):
         raise LinkPlanError(f"encoding={encoding!r}: need 'telemetry' or 'batch'")
     steps = tc.check_steps(steps)
-    bps = baud / BITS_PER_BYTE_8N1
+    bps = bytes_per_s(baud)
     present = {v.sysid for v in vessels if v.kind == "oceano"}
     kept = list(dict.fromkeys(s for s in order if s in present))
     oceano = kept + sorted(present - set(kept))

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from .bus.keys import every_vessel
 from .bus.mesh import Claim, GcsSeen, MeshEvent, Presence, alive_names, wait_for_transport
 from .errors import NotOwner
-from .vessel_id import STRIDE
+from .vessel_id import network_of
 
 
 @dataclass(frozen=True)
@@ -159,7 +159,7 @@ class MeshRole:
         vid = request.get("vessel", request.get("sysid"))
         if not isinstance(vid, int) or isinstance(vid, bool) or vid < 0:
             return  # fleet-wide, or refused by the verb table
-        network = vid // STRIDE
+        network = network_of(vid)
         owner = self.owner_of(network)
         if owner == self.name:
             return

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dialect._generated import oceano as mav
+from dialect.codec import WINDOW_MAX_POINTS
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
 from planner import GeoOrigin
 
@@ -126,8 +127,8 @@ class PathUplink(MissionBook):
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 1:
             raise UplinkError(f"vessel {sysid}: path {path_id} needs points of shape (M, 3), got {pts.shape}")
-        if not 1 <= window_points <= 40:
-            raise UplinkError(f"window_points={window_points}: must be in [1, 40]")
+        if not 1 <= window_points <= WINDOW_MAX_POINTS:
+            raise UplinkError(f"window_points={window_points}: must be in [1, {WINDOW_MAX_POINTS}]")
         self.sysid = sysid
         self.path_id = path_id
         self.points = pts

@@ -40,6 +40,16 @@ def split(vid: int) -> tuple[int, int]:
     return divmod(vid, STRIDE)
 
 
+def network_of(vid: int) -> int:
+    """The network of vessel id ``vid`` (an id already checked: no check here, for the hot paths)."""
+    return vid // STRIDE
+
+
+def sysid_of(vid: int) -> int:
+    """The system id of vessel id ``vid`` on its own network (an id already checked: no check here)."""
+    return vid % STRIDE
+
+
 def check(vid: object) -> int:
     """Return ``vid`` if it is a vessel id (``network * 1000 + sysid``, sysid 1..254), else raise."""
     if isinstance(vid, bool) or not isinstance(vid, int) or not (
@@ -57,5 +67,5 @@ def check_network(network: object) -> int:
 
 def describe(vid: int) -> str:
     """``vessel 17``, or ``vessel 2017 (system 17 on network 2)``."""
-    network, sysid = divmod(vid, STRIDE)
+    network, sysid = network_of(vid), sysid_of(vid)
     return f"vessel {vid}" if network == 0 else f"vessel {vid} (system {sysid} on network {network})"

@@ -46,9 +46,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+from dialect.units import G_MPS2
 from simulator.errors import SimulatorParameterError, SimulatorShapeError
 
-G_MPS2 = 9.81
 RHO_AIR_KGPM3 = 1.225
 
 #: Index of each entry of the state vector.

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from dialect.units import compass_deg
+
 
 def _get(obj: Any, name: str) -> np.ndarray:
     value = obj[name] if isinstance(obj, dict) else getattr(obj, name)
@@ -82,7 +84,7 @@ def plot_tracking(log: Any, path: Any, out_dir: str | Path) -> list[Path]:
     true = ref + np.angle(np.exp(1j * (true - ref)))
 
     def compass(yaw: np.ndarray) -> np.ndarray:
-        deg = np.mod(90.0 - np.degrees(yaw), 360.0)
+        deg = compass_deg(yaw)
         deg[1:][np.abs(np.diff(deg)) > 180.0] = np.nan
         return deg
 

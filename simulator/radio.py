@@ -26,6 +26,7 @@ from typing import Hashable
 
 import numpy as np
 
+from dialect.units import BAUD, BITS_PER_BYTE_8N1, bytes_per_s
 from simulator.errors import RadioError, SimulatorParameterError
 
 BOATS = "boats"
@@ -137,8 +138,8 @@ class RadioParams:
         overlaps one is lost (counted as ``dropped_burst``).
     """
 
-    baud: float = 9600.0
-    bits_per_byte: int = 10
+    baud: float = float(BAUD)
+    bits_per_byte: int = BITS_PER_BYTE_8N1
     loss_p: float = 0.0
     burst: GilbertElliott | None = None
     ber: float = 0.0
@@ -173,7 +174,7 @@ class RadioParams:
     @property
     def bytes_per_s(self) -> float:
         """Channel capacity (bytes/s): 960 at 9600 baud 8N1."""
-        return self.baud / self.bits_per_byte
+        return bytes_per_s(self.baud, self.bits_per_byte)
 
     def airtime_s(self, n_bytes: int) -> float:
         """Time ``n_bytes`` occupy the channel (s)."""

@@ -26,7 +26,7 @@ import zenoh
 
 from .config import BusConfig
 from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
-from gcs.vessel_id import STRIDE
+from gcs.vessel_id import network_of
 
 from . import mesh
 from .keys import ALIVE, EVERY_FLEET_ALIVE, KINDS, check_fleet, command_key, every_vessel, fleet_prefix, gcs_key, vessels_key
@@ -132,7 +132,7 @@ def _route(session: zenoh.Session, fleet: str, data: bytes, payload: Mapping, ti
     owned = mesh.owners(session, fleet, min(timeout_s, 2.0))
     vid = _vessel_of(payload)
     if vid is not None:
-        owner = owned.get(vid // STRIDE)
+        owner = owned.get(network_of(vid))
         key = command_key(fleet) if owner is None else gcs_key(fleet, owner.name, "command")
         return _ask(session, key, data, payload, timeout_s)
     names = {c.name for c in owned.values()} | mesh.alive_names(session, fleet, min(timeout_s, 2.0))

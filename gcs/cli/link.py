@@ -22,7 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="endpoint the boats talk to, e.g. udpin:0.0.0.0:14560")
     parser.add_argument("--gcs-side", required=True, metavar="URL",
                         help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550")
-    parser.add_argument("--baud", type=float, default=9600.0, help="radio baud rate (default 9600)")
+    from dialect.units import BAUD
+
+    parser.add_argument("--baud", type=float, default=float(BAUD), help=f"radio baud rate (default {BAUD})")
     parser.add_argument("--speed", type=float, default=1.0, metavar="X",
                         help="emulate the radio's airtime and latency X times faster, to match "
                              "`oceano sim --speed X` and `oceano gcs --time-scale X` (default 1); "

@@ -9,7 +9,10 @@ HELP = "bytes on the air per sample and boats per channel, for each telemetry en
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--baud", type=int, default=9600, help="channel rate, bits/s (8N1: baud/10 bytes/s)")
+    from dialect.units import BAUD, BITS_PER_BYTE_8N1
+
+    parser.add_argument("--baud", type=int, default=BAUD,
+                        help=f"channel rate, bits/s (8N1: baud/{BITS_PER_BYTE_8N1} bytes/s)")
     parser.add_argument("--rate", type=float, default=5.0, metavar="HZ", help="samples per second per boat")
     parser.add_argument("--batch", type=int, default=5, metavar="N", help="samples per OCEANO_SAMPLE_BATCH")
     parser.add_argument("--uplink-reserve", type=float, default=0.15, metavar="FRACTION",

@@ -67,8 +67,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="no oceano messages: a stock ArduPilot boat with typical stream rates")
     parser.add_argument("--gcs-timeout", type=float, default=5.0, metavar="S",
                         help="GCS heartbeat failsafe timeout, simulated seconds (default 5)")
-    parser.add_argument("--baud", type=float, default=9600.0,
-                        help="radio baud rate for the boats' airtime pacing (default 9600)")
+    from dialect.units import BAUD
+
+    parser.add_argument("--baud", type=float, default=float(BAUD),
+                        help=f"radio baud rate for the boats' airtime pacing (default {BAUD})")
     parser.add_argument("--signing-key", default=None, metavar="FILE",
                         help="fleet MAVLink 2 signing key (oceano keys create): boats accept signed uplink only")
     parser.add_argument("--signing-key-dir", default=None, metavar="DIR",

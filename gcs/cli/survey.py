@@ -53,6 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dialect.units import compass_deg, enu_from_compass_deg
     from planner.errors import PlannerError
     from planner.geofence import load_geofence
     from planner.survey_alloc import Boat, allocate, start_positions
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         if args.lines:
             lines = import_run_lines(args.lines, area.origin, swath, args.overlap)
         else:
-            heading = None if args.line_heading is None else math.radians(90.0 - args.line_heading)
+            heading = None if args.line_heading is None else enu_from_compass_deg(args.line_heading)
             lines = plan_lines(area.area, swath, args.overlap, heading_rad=heading, water=water)
         starts = start_positions(area.area, water, len(ids), 30.0)
         plan = allocate(lines, [Boat(v, xy) for v, xy in zip(ids, starts)], water)
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano survey: {exc}", file=sys.stderr)
         return 1
     print(f"{area.name or area.source}: {len(lines)} lines, swath {swath:.1f} m, spacing {lines.spacing_m:.1f} m, "
-          f"heading {math.degrees(math.pi / 2 - lines.heading_rad) % 180:.1f}° from north")
+          f"heading {compass_deg(lines.heading_rad) % 180:.1f}° from north")
     for b in plan.boats:
         print(f"  boat {b.vessel}: {len(b.visits)} lines, {b.length_m / 1000:.2f} km, {b.duration_s / 60:.1f} min")
     print(f"makespan {plan.makespan_s / 60:.1f} min ({plan.method}); equal split {plan.equal_split_s / 60:.1f} min; "

@@ -16,6 +16,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from dialect.wrap import next_id
+
 from ..errors import AdoptError
 from ..vessel_id import VesselIdError, check
 from . import paths
@@ -61,8 +63,8 @@ def adopt_path(core, payload: dict) -> list[Action]:
     v.path = mission_type(v.kind).plan(v.sysid, pid, points, core.config.missions)
     v.path_payload = dict(payload)
     # the primary's ids are held by the boats: this core never hands them out again
-    v.next_path_id = max(v.next_path_id, pid % 65535 + 1)
-    core.path_id_floor(pid % 65535 + 1)
+    v.next_path_id = max(v.next_path_id, next_id(pid))
+    core.path_id_floor(next_id(pid))
     core.dirty.add(vid)
     return [Notice("info", f"{v.name}: path {pid} ({len(points)} sub-waypoints) adopted from the bus", vid)]
 

@@ -31,7 +31,7 @@ from dialect.wrap import next_id
 
 from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import VesselRecord
-from ..vessel_id import STRIDE
+from ..vessel_id import vessel_id
 
 #: A network is replanned at most this often: a plan goes out in the network's next cycle, so
 #: planning more often than a few times a cycle changes nothing on the air.
@@ -183,9 +183,8 @@ class Channel:
         Vessels that join are replanned for when they are found; leaving is the only change
         this looks for, without building the traffic of the whole fleet (1 ms a second).
         """
-        base = self.network * STRIDE
         for sysid, _ in self.plan_key or ():
-            r = records.get(base + sysid)
+            r = records.get(vessel_id(self.network, sysid))
             if r is None or now_s - r.last_seen_s > keep_s:
                 return True
         return False

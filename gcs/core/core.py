@@ -50,7 +50,7 @@ from ..fusion import FusedState, Fusion, report_interval_s
 from ..linkplan import ChannelPlan
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
-from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
+from ..vessel_id import VesselIdError, describe, network_of, vessel_id
 from . import downlink, durability, paths, verbs
 from .channel import Channel
 from .keys import FleetKeys
@@ -254,7 +254,7 @@ class GcsCore(Replanning):
         if f.sysid == dm.GCS_SYSTEM_ID or f.sysid == 0:
             self.refused["reserved_sysid"] += 1  # our own beacon echoed, another GCS, a broadcast id
             return None
-        vid = self._link_network.get(link, 0) * STRIDE + f.sysid  # system ids 1..254 here
+        vid = vessel_id(self._link_network.get(link, 0), f.sysid)  # system ids 1..254 here
         roster = self.config.roster
         if roster and vid not in roster:
             self.refused["not_in_roster"] += 1
@@ -426,7 +426,7 @@ class GcsCore(Replanning):
         self._pending.pop(vid, None)
         self._standard_seq.pop(vid, None)
         self.dirty.discard(vid)
-        ch = self.channels.get(vid // STRIDE)
+        ch = self.channels.get(network_of(vid))
         if ch is not None:
             ch.members.discard(vid)
             if v is not None and ch.plan is not None:

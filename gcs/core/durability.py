@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterable
 from ..registry import Registry
 from ..store import ChannelRecord, VesselRecord
 from ..uplink import CommandUplink
-from ..vessel_id import STRIDE
+from ..vessel_id import vessel_id
 from .channel import PHASE_LISTEN_CYCLES, Channel
 from .mission import mission_type
 from .model import Action, CoreConfig, Notice, Publish, Vessel
@@ -67,12 +67,11 @@ def channel_record(ch: Channel, vessels: dict[int, Vessel], origin) -> ChannelRe
     each acknowledged (an origin acknowledged is ``origin_held``)."""
     if ch.plan is None:
         return None
-    base = ch.network * STRIDE
     acked = {s.sysid: v.plan_id_acked for s in ch.plan.slots
-             if (v := vessels.get(base + s.sysid)) is not None and isinstance(v.plan_id_acked, int)
+             if (v := vessels.get(vessel_id(ch.network, s.sysid))) is not None and isinstance(v.plan_id_acked, int)
              and v.plan_id_acked >= 1}  # (None: it gave its slot up and beat for a new one)
     held = tuple(sorted(s.sysid for s in ch.plan.slots
-                        if (v := vessels.get(base + s.sysid)) is not None and v.origin_held))
+                        if (v := vessels.get(vessel_id(ch.network, s.sysid))) is not None and v.origin_held))
     return ChannelRecord(ch.network, ch.plan, acked, held, (origin.lat_deg, origin.lon_deg))
 
 
@@ -88,9 +87,8 @@ def restore_channel(ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], r
     that held ``origin`` (the GCS's now) are not sent it again."""
     ch.restore(r.plan)
     grace = RESTORE_GRACE_CYCLES * r.plan.cycle_s
-    base = ch.network * STRIDE
     for slot in r.plan.slots:
-        vid = base + slot.sysid
+        vid = vessel_id(ch.network, slot.sysid)
         v = vessels.setdefault(vid, Vessel(vid))
         if not v.oceano:
             continue

@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dialect.signing import SignatureVerifier, fingerprint
 from dialect.stream import Encoder
 
-from ..vessel_id import STRIDE
+from ..vessel_id import network_of, sysid_of
 
 
 class FleetKeys:
@@ -88,7 +88,7 @@ class FleetKeys:
         if vid in self._moved:
             return True
         current = self.vessels.get(vid, self.fleet)
-        if any(v.key_of.get(vid % STRIDE) == current for v in self._verifiers.get(vid // STRIDE, ())):
+        if any(v.key_of.get(sysid_of(vid)) == current for v in self._verifiers.get(network_of(vid), ())):
             self._moved.add(vid)
             return True
         return False
@@ -102,9 +102,9 @@ class FleetKeys:
         fleet = tuple(k for k in (self.fleet, self.previous_fleet) if k is not None)
         keys: dict[int | None, tuple[bytes, ...]] = {None: fleet}
         for vid, key in self.vessels.items():
-            if vid // STRIDE == network:
+            if network_of(vid) == network:
                 prev = self.previous_vessels.get(vid)
-                keys[vid % STRIDE] = (key,) if prev is None else (key, prev)
+                keys[sysid_of(vid)] = (key,) if prev is None else (key, prev)
         return keys
 
     def verifier(self, network: int, accept_unsigned: bool = False) -> SignatureVerifier | None:

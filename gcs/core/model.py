@@ -14,13 +14,14 @@ import math
 from dataclasses import dataclass, field
 
 from dialect.telemetry_codec import FULL_STEPS, steps_for_sigma
+from dialect.units import BAUD
 from planner import GeoOrigin, VehicleLimits
 
 from ..errors import ConfigError
 from ..fusion import FusedState
 from ..linkplan import DEFAULT_GUARD_S, DEFAULT_SIGMAS
 from ..uplink import CommandUplink, UplinkTiming
-from ..vessel_id import STRIDE, describe
+from ..vessel_id import describe, network_of, sysid_of
 from .mission import MissionSettings, MissionUplink
 
 
@@ -77,7 +78,7 @@ class CoreConfig:
     fleet: str = "default"
     origin: GeoOrigin = GeoOrigin(57.0525, 9.9270, 0.0)
     lost_after_s: float = 3.0
-    baud: int = 9600
+    baud: int = BAUD
     rate_hz: float = 5.0
     cycle_s: float = 1.0
     uplink_reserve: float = 0.15
@@ -180,11 +181,11 @@ class Vessel:
     @property
     def sysid(self) -> int:
         """MAVLink system id on the vessel's network (the target of its uplink frames)."""
-        return self.vid % STRIDE
+        return sysid_of(self.vid)
 
     @property
     def network(self) -> int:
-        return self.vid // STRIDE
+        return network_of(self.vid)
 
     @property
     def name(self) -> str:

@@ -15,7 +15,7 @@ from dataclasses import replace
 from dialect.budget import BITS_PER_BYTE_8N1
 
 from ..linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
-from ..vessel_id import STRIDE
+from ..vessel_id import split, vessel_id
 from . import downlink
 from .model import Action, Notice
 
@@ -90,7 +90,7 @@ class Replanning:
         vids = records if network is None else self.channel(network).members
         # (a vessel restored before the first tick keeps its slot: its silence has not begun)
         for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep or v in self.registry.restored):
-            net, sysid = divmod(vid, STRIDE)
+            net, sysid = split(vid)
             v = self.vessels.get(vid)
             if v is not None and not v.oceano:
                 out.setdefault(net, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
@@ -103,7 +103,7 @@ class Replanning:
 
     def _network_signs(self, network: int, active: list[VesselTraffic]) -> bool:
         """One slot length for every vessel of the network: signed if any of them signs."""
-        return any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
+        return any(v is not None and v.signs for v in (self.vessels.get(vessel_id(network, t.sysid))
                                                        for t in active if t.kind == "oceano"))
 
     def _plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
@@ -146,7 +146,7 @@ class Replanning:
         self.dirty_channels.add(network)
         self._follow_cycle()
         for slot in plan.slots:
-            v = self.vessels[network * STRIDE + slot.sysid]
+            v = self.vessels[vessel_id(network, slot.sysid)]
             if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
                 v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
             else:

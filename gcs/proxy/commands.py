@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.units import e7_to_deg
 
 from .habits import PROTOCOL_VERSION_ID
 from .telemetry import BUILDERS, VesselView
@@ -111,7 +112,7 @@ def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, t
         return Operate({"verb": "start", "vessel": vid}, mode=int(RoverMode.AUTO), armed=True,
                        radio_command=mav.MAV_CMD_DO_SET_MODE)
     if command == mav.MAV_CMD_DO_REPOSITION:
-        lat, lon = (p[4] * 1e-7, p[5] * 1e-7) if is_int else (p[4], p[5])
+        lat, lon = (e7_to_deg(p[4]), e7_to_deg(p[5])) if is_int else (p[4], p[5])
         return goto(vid, lat, lon, to_local)
     if command == mav.MAV_CMD_GET_HOME_POSITION:
         return Answer(mav.MAV_RESULT_ACCEPTED, (mav.MAVLINK_MSG_ID_HOME_POSITION,))

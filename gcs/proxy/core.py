@@ -53,6 +53,7 @@ from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
 from dialect.services import ftp_nak
 from dialect.stream import REJECTED_KINDS, BadFrame, Encoder, Frame, FrameParser
+from dialect.units import e7_to_deg
 from simulator.vehicle.missions import MISSION_MESSAGES, MissionCleared, MissionItem, MissionServer, MissionStored
 from simulator.vehicle.missions import Reply as MissionReply
 
@@ -344,7 +345,7 @@ class ProxyCore:
         if msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
             # A position target in GUIDED (as ArduPilot takes it): a goto; the message has no answer.
             if v.mode == int(RoverMode.GUIDED) and not m.type_mask & _POSITION_IGNORED:
-                t = goto(v.vid, m.lat_int * 1e-7, m.lon_int * 1e-7, self.fleet.to_local)
+                t = goto(v.vid, e7_to_deg(m.lat_int), e7_to_deg(m.lon_int), self.fleet.to_local)
                 out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)[1]
                 return out[1:] if isinstance(t, Answer) else out  # a refusal's STATUSTEXT, not its ack
             return []
@@ -524,7 +525,7 @@ class ProxyCore:
 
     def _guided_item(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
         item = MissionItem.from_mavlink(m)
-        t = goto(v.vid, item.x * 1e-7, item.y * 1e-7, self.fleet.to_local)
+        t = goto(v.vid, e7_to_deg(item.x), e7_to_deg(item.y), self.fleet.to_local)
         first, out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)
         # ArduPilot answers a guided item with a MISSION_ACK, not a COMMAND_ACK: the pending
         # command's final COMMAND_ACK still follows (clients ignore one they did not ask for).
@@ -564,7 +565,7 @@ class ProxyCore:
 
     def _assign(self, s: Session, v: VesselView, nav: list[MissionItem], now_s: float) -> str | None:
         """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if refused."""
-        wps = np.array([self.fleet.to_local(it.x * 1e-7, it.y * 1e-7) for it in nav])
+        wps = np.array([self.fleet.to_local(e7_to_deg(it.x), e7_to_deg(it.y)) for it in nav])
         request = {"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}
         if s.speed_mps is not None:
             request["speed_mps"] = s.speed_mps

@@ -45,12 +45,12 @@ from dataclasses import dataclass
 
 from dialect._generated import oceano as mav
 from dialect.messages import GCS_SYSTEM_ID
+from dialect.units import G_MPS2
 
 from ..errors import CommandError
 
 #: Parameters a PARAM_SET may change, and the verb argument each is.
 SETTABLE = {"OCN_RATE_HZ": "rate_hz", "OCN_CYCLE_S": "cycle_s"}
-G_MPS2 = 9.80665
 MIS_DONE_HOLD = 0  # MIS_DONE_BEHAVE: HOLD at the mission's end (ArduPilot Rover's default)
 _I8, _I16, _I32 = mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_INT32
 

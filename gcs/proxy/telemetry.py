@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.units import compass_rad, deg_to_e7
 from simulator.vehicle.telemetry import heartbeat_message
 
 from .habits import PROTOCOL_VERSION_ID, ProtocolVersion
@@ -77,7 +78,7 @@ class VesselView:
     @property
     def compass_rad(self) -> float:
         """NED yaw: clockwise from north, [0, 2π)."""
-        return (math.pi / 2 - self.heading_rad) % (2 * math.pi)
+        return compass_rad(self.heading_rad)
 
 
 def _i16(v: float) -> int:
@@ -113,7 +114,7 @@ def sys_status(v: VesselView) -> mav.MAVLink_sys_status_message:
 
 def global_position_int(v: VesselView, boot_ms: int) -> mav.MAVLink_global_position_int_message:
     return mav.MAVLink_global_position_int_message(
-        boot_ms & 0xFFFFFFFF, round((v.lat_deg or 0.0) * 1e7), round((v.lon_deg or 0.0) * 1e7),
+        boot_ms & 0xFFFFFFFF, deg_to_e7(v.lat_deg or 0.0), deg_to_e7(v.lon_deg or 0.0),
         round(v.home_alt_m * 1000), 0, _i16(v.vy_mps * 100), _i16(v.vx_mps * 100), 0, _cdeg(v.compass_rad))
 
 
@@ -132,7 +133,7 @@ def gps_raw_int(v: VesselView, boot_ms: int) -> mav.MAVLink_gps_raw_int_message:
     fix = mav.GPS_FIX_TYPE_3D_FIX if (v.lat_deg is not None and not v.lost) else mav.GPS_FIX_TYPE_NO_FIX
     eph = min(65534, round(max(v.sigma_pos_m, 0.01) * 100))
     return mav.MAVLink_gps_raw_int_message(
-        boot_ms * 1000, fix, round((v.lat_deg or 0.0) * 1e7), round((v.lon_deg or 0.0) * 1e7),
+        boot_ms * 1000, fix, deg_to_e7(v.lat_deg or 0.0), deg_to_e7(v.lon_deg or 0.0),
         round(v.home_alt_m * 1000), eph, 65535, min(65534, round(v.speed_mps * 100)), _cdeg(math.atan2(
             v.vx_mps, v.vy_mps)), 255)
 
@@ -151,7 +152,7 @@ def mission_current(v: VesselView) -> mav.MAVLink_mission_current_message:
 
 
 def home_position(v: VesselView) -> mav.MAVLink_home_position_message:
-    return mav.MAVLink_home_position_message(round(v.home_lat_deg * 1e7), round(v.home_lon_deg * 1e7),
+    return mav.MAVLink_home_position_message(deg_to_e7(v.home_lat_deg), deg_to_e7(v.home_lon_deg),
                                              round(v.home_alt_m * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
                                              0.0, 0.0, 0.0, 0)
 

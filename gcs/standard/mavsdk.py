@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from dialect.messages import VesselSample
 from dialect.modes import RoverMode
+from dialect.units import BYTES_PER_S, e7_to_deg
 from planner import GeoOrigin, to_local
 
 from gcs.link.urls import parse_url
@@ -40,7 +41,7 @@ STREAM_IDS = {"GLOBAL_POSITION_INT": 33, "ATTITUDE": 30, "VFR_HUD": 74, "GPS_RAW
               "MISSION_CURRENT": 42, "SCALED_IMU": 26, "HIGHRES_IMU": 105}
 
 
-def link_timeout_s(items: int, bytes_per_s: float = 960.0, base_s: float = 1.5, per_item_s: float = 0.25,
+def link_timeout_s(items: int, bytes_per_s: float = BYTES_PER_S, base_s: float = 1.5, per_item_s: float = 0.25,
                    retries: int = 5) -> float:
     """Wall time to allow for an exchange of ``items`` mission items over a slow link.
 
@@ -116,7 +117,7 @@ class VesselIO:
     clock: Callable[[], float]
     origin: GeoOrigin
     rates_hz: tuple[tuple[str, float], ...]
-    bytes_per_s: float = 960.0
+    bytes_per_s: float = BYTES_PER_S
     ops: dict[int, asyncio.Queue] = field(default_factory=dict)
     timeout_s: float = 1.5  # MAVSDK's wait for each answer (wall s): transfer_timeout_s()
     raw_fix: Callable[[int, float, float, float], None] | None = None  # sysid, t_s, x_m, y_m (GPS_RAW_INT)
@@ -185,7 +186,7 @@ class StandardVessel:
             self.io.notice("info", f"vessel {self.sysid}: {f.get('text', '')}", self.sysid)
             return
         if name == "GPS_RAW_INT" and self.io.raw_fix is not None and int(f.get("fix_type", 0)) >= 2:
-            x, y = to_local(int(f["lat"]) * 1e-7, int(f["lon"]) * 1e-7, self.io.origin)
+            x, y = to_local(e7_to_deg(int(f["lat"])), e7_to_deg(int(f["lon"])), self.io.origin)
             self.io.raw_fix(self.sysid, int(f["time_usec"]) * 1e-6, float(x), float(y))
             return
         sample = self.builder.on_message(name, f)

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dialect.units import deg_to_e7
 from planner import GeoOrigin, to_geodetic
 
 from ..uplink import MissionBook, MissionSettings
@@ -282,9 +283,9 @@ class StandardMission(MissionBook):
 def mission_items(up: Upload, home: tuple[float, float]) -> list[tuple]:
     """MISSION_ITEM_INT fields ``(seq, frame, command, current, autocontinue, p1..p4, x, y, z)`` of a window."""
     items = [(0, MAV_FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, math.nan,
-              int(round(home[0] * 1e7)), int(round(home[1] * 1e7)), 0.0)]
+              deg_to_e7(home[0]), deg_to_e7(home[1]), 0.0)]
     for k in range(len(up)):
         # param2 is the acceptance radius (m); ArduPilot uses WP_RADIUS when it is 0.
         items.append((k + 1, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_CMD_NAV_WAYPOINT, 1 if k == 0 else 0, 1, 0.0,
-                      2.0, 0.0, math.nan, int(round(up.lat_deg[k] * 1e7)), int(round(up.lon_deg[k] * 1e7)), 0.0))
+                      2.0, 0.0, math.nan, deg_to_e7(up.lat_deg[k]), deg_to_e7(up.lon_deg[k]), 0.0))
     return items

@@ -15,12 +15,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from dialect.angles import wrap_angle
 from dialect.messages import Valid, VesselSample
+from dialect.units import G_MPS2, e7_to_deg, enu_from_compass, enu_from_compass_deg
 from dialect.wrap import UINT32_RANGE, serial_delta
 from planner import GeoOrigin, to_local
 
-G = 9.80665
 
 
 @dataclass
@@ -54,7 +53,7 @@ class SampleBuilder:
             self._att = _Stamped(int(f["time_boot_ms"]), (float(f["yaw"]), float(f["yawspeed"])))
         elif name in ("SCALED_IMU", "SCALED_IMU2"):
             # mG, body FRD: forward stays, right becomes left (our body frame is x fwd, y port).
-            self._imu = _Stamped(int(f["time_boot_ms"]), (float(f["xacc"]) * G / 1000, -float(f["yacc"]) * G / 1000))
+            self._imu = _Stamped(int(f["time_boot_ms"]), (float(f["xacc"]) * G_MPS2 / 1000, -float(f["yacc"]) * G_MPS2 / 1000))
         elif name == "HIGHRES_IMU":
             self._imu = _Stamped(int(f["time_usec"]) // 1000, (float(f["xacc"]), -float(f["yacc"])))
         elif name == "GLOBAL_POSITION_INT":
@@ -66,7 +65,7 @@ class SampleBuilder:
 
     def _sample(self, f: dict) -> VesselSample:
         t_ms = int(f["time_boot_ms"])
-        lat, lon = int(f["lat"]) * 1e-7, int(f["lon"]) * 1e-7
+        lat, lon = e7_to_deg(int(f["lat"])), e7_to_deg(int(f["lon"]))
         vals = [math.nan] * 8
         if not (lat == 0 and lon == 0):  # 0, 0 is "no fix" to ArduPilot and PX4
             x, y = to_local(lat, lon, self.origin)
@@ -74,11 +73,11 @@ class SampleBuilder:
         vals[2], vals[3] = int(f["vy"]) / 100.0, int(f["vx"]) / 100.0  # NED north/east → ENU east/north
         if self._fresh(self._att, t_ms):
             yaw, yawspeed = self._att.values
-            vals[6] = wrap_angle(math.pi / 2 - yaw)
+            vals[6] = enu_from_compass(yaw)
             vals[7] = -yawspeed
             self.counts["attitude_used"] += 1
         elif int(f.get("hdg", 65535)) != 65535:
-            vals[6] = wrap_angle(math.pi / 2 - math.radians(int(f["hdg"]) / 100.0))
+            vals[6] = enu_from_compass_deg(int(f["hdg"]) / 100.0)
             self.counts["hdg_used"] += 1
         if self._fresh(self._imu, t_ms):
             vals[4], vals[5] = self._imu.values

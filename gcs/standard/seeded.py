@@ -31,6 +31,7 @@ import numpy as np
 from dialect.budget import REDUCED_STREAM_HZ
 from dialect._generated import oceano as mav
 from dialect.messages import Valid, VesselSample
+from dialect.units import e7_to_deg
 from estimator.autopilot import AutopilotNoise
 from estimator.config import EstimatorConfig
 from planner import bundled_mission_path, load_mission, to_local
@@ -157,7 +158,7 @@ def _raw_position(smp: VesselSample | None, name: str, fields: dict, builder: Sa
         return replace(smp, x_m=math.nan, y_m=math.nan, valid=int(smp.valid) & ~int(Valid.X | Valid.Y))
     if name != "GPS_RAW_INT":
         return None
-    x, y = to_local(int(fields["lat"]) * 1e-7, int(fields["lon"]) * 1e-7, builder.origin)
+    x, y = to_local(e7_to_deg(int(fields["lat"])), e7_to_deg(int(fields["lon"])), builder.origin)
     vals = [float(x), float(y)] + [math.nan] * 6
     return VesselSample.from_readings(int(fields["time_usec"]) // 1000, vals, Valid.ALL)
 

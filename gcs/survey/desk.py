@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from dialect.units import enu_from_compass_deg
+
 from ..core import Alive, CommandError, Publish
 from ..errors import OperatorFileError, SurveyError
 from .book import SurveyBook
@@ -119,7 +121,7 @@ class SurveyDesk:
             else:
                 heading = args.get("line_heading_deg")
                 lines = plan_lines(area.area, swath, overlap, water=area.water, limits=self.core.config.limits,
-                                   heading_rad=None if heading is None else math.radians(90.0 - heading))
+                                   heading_rad=None if heading is None else enu_from_compass_deg(heading))
             book = SurveyBook(sid, area.area, area.water, lines, self.core.config.limits)
         except FileRefusedError as exc:
             raise OperatorFileError(f"survey: {exc}", "survey", "area" if exc.what == "area" else "lines") from None

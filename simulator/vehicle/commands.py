@@ -22,6 +22,7 @@ from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
 from dialect.services import STREAM_GROUPS, ftp_nak
 from dialect.stream import Frame
+from dialect.units import G_MPS2, e7_to_deg
 from planner import GeoOrigin
 from simulator.guidance import PathFollower
 from simulator.vehicle.helm import Helm
@@ -58,7 +59,7 @@ class Parameters:
             Param("CRUISE_SPEED", float(lim.speed_mps)),
             Param("WP_SPEED", float(lim.speed_mps)),
             Param("WP_RADIUS", 2.0),
-            Param("TURN_MAX_G", float(lim.lateral_accel_mps2 / 9.80665)),
+            Param("TURN_MAX_G", float(lim.lateral_accel_mps2 / G_MPS2)),
         ):
             self.params[prm.name] = prm
             self.order.append(prm.name)
@@ -171,9 +172,9 @@ class Commands:
         elif msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
             # A position target is taken in GUIDED only (ArduPilot ignores it in the other modes).
             if self.helm.mode == RoverMode.GUIDED and not m.type_mask & _POSITION_IGNORED:
-                self.helm.goto(m.lat_int * 1e-7, m.lon_int * 1e-7)
+                self.helm.goto(e7_to_deg(m.lat_int), e7_to_deg(m.lon_int))
         elif msgid == mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN:
-            self.frame.set_origin(GeoOrigin(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3), from_gcs=True)
+            self.frame.set_origin(GeoOrigin(e7_to_deg(m.latitude), e7_to_deg(m.longitude), m.altitude * 1e-3), from_gcs=True)
             self.tx.queue(self.telemetry.message(mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, now_s), ack=True)
 
     def _ack(self, ev: Frame, command: int, result: int) -> None:
@@ -218,7 +219,7 @@ class Commands:
                 for name in ("CRUISE_SPEED", "WP_SPEED"):
                     self.params.set(name, float(p[1]))
         elif command == mav.MAV_CMD_DO_REPOSITION:
-            lat, lon = (p[4] * 1e-7, p[5] * 1e-7) if is_int else (p[4], p[5])
+            lat, lon = (e7_to_deg(p[4]), e7_to_deg(p[5])) if is_int else (p[4], p[5])
             ok = -90 <= lat <= 90 and -180 <= lon <= 180 and self.helm.goto(lat, lon)
             result = mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED
         else:
@@ -232,7 +233,7 @@ class Commands:
         if p[0] > 0.5:
             self.where.home = self.frame.latlon(self.where.state.x_m, self.where.state.y_m)
             return mav.MAV_RESULT_ACCEPTED
-        lat, lon = (p[4] * 1e-7, p[5] * 1e-7) if is_int else (p[4], p[5])
+        lat, lon = (e7_to_deg(p[4]), e7_to_deg(p[5])) if is_int else (p[4], p[5])
         if not (-90 <= lat <= 90 and -180 <= lon <= 180) or (lat == 0 and lon == 0):
             return mav.MAV_RESULT_DENIED
         self.where.home = (float(lat), float(lon))

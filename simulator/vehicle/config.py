@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dialect.messages import GCS_SYSTEM_ID
+from dialect.units import BAUD, BITS_PER_BYTE_8N1
 from planner import VehicleLimits
 from simulator.errors import SimulatorParameterError
 
@@ -92,8 +93,8 @@ class VehicleConfig:
         (the encoding before it, kept to compare).
     """
 
-    baud: float = 9600.0
-    bits_per_byte: int = 10
+    baud: float = float(BAUD)
+    bits_per_byte: int = BITS_PER_BYTE_8N1
     free_rate_hz: float = 5.0
     free_batch_len: int = 10
     free_jitter_s: float = 0.4

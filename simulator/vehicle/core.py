@@ -56,6 +56,7 @@ from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
 from dialect.signing import SignatureVerifier, unix_to_ticks
 from dialect.stream import REJECTED_KINDS, Frame, FrameParser
+from dialect.units import e7_to_deg
 from planner import GeoOrigin
 from simulator.errors import SimulatorParameterError
 from simulator.guidance import PathFollower
@@ -495,7 +496,7 @@ class VehicleCore:
             self.commands.handle(ev, now_s)
         elif msgid in _ITEMS and m.current == 2:  # a guided goto (MAVProxy's and MAVSDK's older way)
             item = MissionItem.from_mavlink(m)
-            ok = item.refusal() is None and self.helm.goto(item.x * 1e-7, item.y * 1e-7)
+            ok = item.refusal() is None and self.helm.goto(e7_to_deg(item.x), e7_to_deg(item.y))
             result = mav.MAV_MISSION_ACCEPTED if ok else mav.MAV_MISSION_ERROR
             self.tx.queue(mav.MAVLink_mission_ack_message(ev.sysid, ev.compid, result, m.mission_type), ack=True)
         elif msgid in MISSION_MESSAGES:

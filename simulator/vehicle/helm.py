@@ -20,6 +20,7 @@ import numpy as np
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.units import e7_to_deg
 from planner import PlannerError, VehicleLimits, plan_path
 from simulator.errors import WindowError
 from simulator.guidance import GuidanceOutput, Mode, PathFollower
@@ -328,8 +329,8 @@ class Helm:
             self.mission_complete = True
             self.sync()
             return True
-        lat = np.array([it.x * 1e-7 for it in wps])
-        lon = np.array([it.y * 1e-7 for it in wps])
+        lat = e7_to_deg(np.array([it.x for it in wps]))
+        lon = e7_to_deg(np.array([it.y for it in wps]))
         x, y = self.frame.local(lat, lon)
         seqs = [it.seq for it in wps]
         xy = np.stack([x, y], axis=1)

@@ -19,6 +19,7 @@ import numpy as np
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.units import DEG_PER_E7, deg_to_e7
 
 _GLOBAL_FRAMES = frozenset({
     mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_INT,
@@ -62,7 +63,7 @@ class MissionItem:
 
     def to_mavlink_float(self, target_system: int, target_component: int) -> mav.MAVLink_mission_item_message:
         """As the deprecated MISSION_ITEM (float degrees, or metres ×1e-4 for local frames)."""
-        scale = 1e-7 if self.frame in _GLOBAL_FRAMES else 1e-4
+        scale = DEG_PER_E7 if self.frame in _GLOBAL_FRAMES else 1e-4
         return mav.MAVLink_mission_item_message(
             target_system, target_component, self.seq, _FLOAT_FRAMES.get(self.frame, self.frame), self.command,
             self.current, self.autocontinue, self.param1, self.param2, self.param3, self.param4,
@@ -73,8 +74,8 @@ class MissionItem:
         if m.get_msgId() == mav.MAVLINK_MSG_ID_MISSION_ITEM:
             frame = _INT_FRAMES.get(m.frame, m.frame)
             glob = m.frame in _GLOBAL_FRAMES
-            x = int(round(m.x * 1e7)) if glob else int(round(m.x * 1e4))
-            y = int(round(m.y * 1e7)) if glob else int(round(m.y * 1e4))
+            x = deg_to_e7(m.x) if glob else int(round(m.x * 1e4))
+            y = deg_to_e7(m.y) if glob else int(round(m.y * 1e4))
             return cls(m.seq, frame, m.command, m.current, m.autocontinue, m.param1, m.param2,
                        m.param3, m.param4, x, y, m.z)
         return cls(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1, m.param2,
@@ -93,10 +94,10 @@ class MissionItem:
 def waypoint_items(home: tuple[float, float], lat_deg, lon_deg) -> list[MissionItem]:
     """A mission of NAV_WAYPOINT items: item 0 at ``home`` (lat, lon deg), then one per waypoint."""
     items = [MissionItem(0, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
-                         int(round(home[0] * 1e7)), int(round(home[1] * 1e7)), 0.0)]
+                         deg_to_e7(home[0]), deg_to_e7(home[1]), 0.0)]
     for k, (la, lo) in enumerate(zip(np.atleast_1d(lat_deg), np.atleast_1d(lon_deg)), start=1):
         items.append(MissionItem(k, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
-                                 0, 0, 0, 0, int(round(la * 1e7)), int(round(lo * 1e7)), 0.0))
+                                 0, 0, 0, 0, deg_to_e7(la), deg_to_e7(lo), 0.0))
     return items
 
 

@@ -24,6 +24,7 @@ from dialect import telemetry_codec as tc
 from dialect.messages import Origin, PathAck, Result, Telemetry as TelemetryFrame, VesselSample, WINDOW_LAST, split_batches
 from dialect.modes import RoverMode
 from dialect.stream import Frame
+from dialect.units import compass_cdeg, deg_to_e7, enu_from_compass
 from dialect.wrap import UINT32_RANGE
 from simulator.sensors import SensorReading
 from simulator.vehicle.config import VehicleConfig
@@ -77,7 +78,7 @@ _SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACC
 
 def heading_cdeg(heading_enu_rad: float) -> int:
     """ENU yaw → compass heading in centidegrees, [0, 36000)."""
-    return int(round(math.degrees(math.pi / 2 - heading_enu_rad) * 100.0)) % 36000
+    return compass_cdeg(heading_enu_rad)
 
 
 def heartbeat_message(mode: RoverMode, armed: bool, failsafe: bool) -> mav.MAVLink_heartbeat_message:
@@ -315,11 +316,11 @@ class Telemetry:
             lead_s = min(max(now_s - s.t_s, 0.0), MAX_LEAD_S)
             lat, lon = frame.latlon(s.x_m + s.vx_mps * lead_s, s.y_m + s.vy_mps * lead_s)
             return mav.MAVLink_global_position_int_message(
-                self.time_boot_ms(now_s), int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm, 0,
+                self.time_boot_ms(now_s), deg_to_e7(lat), deg_to_e7(lon), alt_mm, 0,
                 int(round(s.vy_mps * 100)), int(round(s.vx_mps * 100)), 0, heading_cdeg(s.heading_rad))
         if msgid == mav.MAVLINK_MSG_ID_ATTITUDE:
             return mav.MAVLink_attitude_message(self.time_boot_ms(now_s), 0.0, 0.0,
-                                                float(wrap_angle(math.pi / 2 - s.heading_rad)),
+                                                enu_from_compass(s.heading_rad),
                                                 0.0, 0.0, -s.yaw_rate_radps)
         if msgid == mav.MAVLINK_MSG_ID_SYS_STATUS:
             return mav.MAVLink_sys_status_message(_SENSORS, _SENSORS, _SENSORS, 100, 12600, 150, 95,
@@ -334,8 +335,8 @@ class Telemetry:
             cog = heading_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
             t_fix = fix.t_s if fix is not None else now_s
             return mav.MAVLink_gps_raw_int_message(
-                int(round((t_fix - self.boot_s) * 1e6)), mav.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
-                int(round(lon * 1e7)), alt_mm, 80, 120, int(round(s.ground_speed_mps * 100)), cog, 12)
+                int(round((t_fix - self.boot_s) * 1e6)), mav.GPS_FIX_TYPE_3D_FIX, deg_to_e7(lat),
+                deg_to_e7(lon), alt_mm, 80, 120, int(round(s.ground_speed_mps * 100)), cog, 12)
         if msgid == mav.MAVLINK_MSG_ID_VFR_HUD:
             thr = int(min(100, max(0, round(50 * s.ground_speed_mps))))
             return mav.MAVLink_vfr_hud_message(s.ground_speed_mps, s.ground_speed_mps,
@@ -356,12 +357,12 @@ class Telemetry:
             hx, hy = frame.local([lat], [lon])
             rx, ry = frame.to_reported(float(hx[0]), float(hy[0]))
             return mav.MAVLink_home_position_message(
-                int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm,
+                deg_to_e7(lat), deg_to_e7(lon), alt_mm,
                 ry, rx, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round((now_s - self.boot_s) * 1e6)))
         if msgid == mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
             origin = frame.origin
             return mav.MAVLink_gps_global_origin_message(
-                int(round(origin.lat_deg * 1e7)), int(round(origin.lon_deg * 1e7)),
+                deg_to_e7(origin.lat_deg), deg_to_e7(origin.lon_deg),
                 int(round(origin.alt_m * 1000)), int(round((now_s - self.boot_s) * 1e6)))
         raise KeyError(msgid)
 
