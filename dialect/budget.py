@@ -24,7 +24,7 @@ from ._generated import oceano as mav
 from .errors import DialectRangeError
 from .messages import SampleBatch, Valid, VesselSample
 from .stream import Encoder
-from .units import BAUD, BITS_PER_BYTE_8N1, G_MPS2, bytes_per_s, compass_cdeg, compass_rad, deg_to_e7
+from .units import BAUD, G_MPS2, bytes_per_s, compass_cdeg, compass_rad, deg_to_e7
 
 BENCH_KEY = bytes(range(32))
 HIGH_LATENCY2_MISSING = ("vx", "vy", "ax", "ay", "yaw_rate")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from dialect.budget import BITS_PER_BYTE_8N1
+from dialect.units import BITS_PER_BYTE_8N1
 
 from ..linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..vessel_id import split, vessel_id

@@ -19,7 +19,6 @@ import math
 from typing import TYPE_CHECKING
 
 from dialect._generated import oceano as mav
-from dialect.angles import wrap_angle
 from dialect import telemetry_codec as tc
 from dialect.messages import Origin, PathAck, Result, Telemetry as TelemetryFrame, VesselSample, WINDOW_LAST, split_batches
 from dialect.modes import RoverMode
