@@ -97,8 +97,9 @@ before anything starts; every error is a :class:`ConfigError`.
 
 from __future__ import annotations
 
-import re
 import tomllib
+import types
+import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -385,48 +386,84 @@ def load_config(path: str | Path) -> GcsConfig:
     return config_from_dict(doc, str(p), base=p.parent)
 
 
-_WHERE = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<path>[^`]*)`)?$", re.S)
-_UNKNOWN = re.compile(r"Object contains unknown field `(?P<key>[^`]*)`")
+class _Fault(msgspec.Struct, frozen=True):
+    """Where a document fails the tree: the key path, what is wrong, and the value found there."""
+
+    path: tuple[str | int, ...]
+    what: str
+    value: Any = ...
+    unknown: str | None = None  # an unknown key of the table at ``path``
+    known: tuple[str, ...] = ()  # the keys that table may have
 
 
-def _at(doc: Any, path: str) -> Any:
-    """The value at a msgspec path such as ``.link[0].network`` (``...`` when absent)."""
-    value = doc
-    for name, index in re.findall(r"\.([^.\[]+)|\[(\d+)\]", path):
-        try:
-            value = value[name] if name else value[int(index)]
-        except (KeyError, IndexError, TypeError):
-            return ...
-    return value
+def _where(path: tuple[str | int, ...]) -> str:
+    """``link[0].network`` for ``("link", 0, "network")``."""
+    return "".join(f"[{k}]" if isinstance(k, int) else f".{k}" for k in path).lstrip(".")
 
 
-def _config_error(exc: msgspec.ValidationError, doc: dict, source: str) -> ConfigError:
-    m = _WHERE.match(str(exc))
-    what, path = m["what"], (m["path"] or "")
-    where = path.lstrip(".")
-    unknown = _UNKNOWN.match(what)
-    if unknown:
-        known = _known_keys(path)
-        return ConfigError(f"{source}: {where + ': ' if where else ''}unknown key {unknown['key']!r}"
-                           + (f" (known: {', '.join(k for k in known if k != 'source')})" if known else ""))
-    value = _at(doc, path)
-    shown = "" if value is ... else f" = {value!r}"
-    return ConfigError(f"{source}: {where}{shown}: {what[0].lower() + what[1:]}")
+def _members(t: Any) -> tuple[Any, ...]:
+    """The types a field accepts: the members of a union, else the type itself (Annotated unwrapped)."""
+    if typing.get_origin(t) is Annotated:
+        t = typing.get_args(t)[0]
+    if typing.get_origin(t) in (typing.Union, types.UnionType):
+        return tuple(m for a in typing.get_args(t) for m in _members(a))
+    return (t,)
 
 
-def _known_keys(path: str) -> list[str]:
-    """The keys a table at ``path`` may have (for the message of an unknown key)."""
-    cls: Any = GcsConfig
-    for name in re.findall(r"\.([^.\[]+)", path):
-        field = {f.encode_name: f for f in msgspec.structs.fields(cls)}.get(name)
-        if field is None:
-            return []
-        t = field.type
-        args = getattr(t, "__args__", ())
-        cls = next((a for a in (t, *args) if isinstance(a, type) and issubclass(a, msgspec.Struct)), None)
-        if cls is None:
-            return []
-    return sorted(f.encode_name for f in msgspec.structs.fields(cls))
+def _is_struct(t: Any) -> bool:
+    return isinstance(t, type) and issubclass(t, msgspec.Struct)
+
+
+def _fault(value: Any, t: Any, path: tuple[str | int, ...] = ()) -> _Fault | None:
+    """The first place where ``value`` fails type ``t``, walking tables and arrays so that the path
+    is known from the walk (msgspec's error carries its path only inside its message text)."""
+    members = _members(t)
+    if isinstance(value, dict):
+        struct = next((m for m in members if _is_struct(m)), None)
+        if struct is not None:
+            return _struct_fault(value, struct, path)
+    if isinstance(value, list):
+        item = next((typing.get_args(m)[0] for m in members if typing.get_origin(m) is tuple
+                     and len(typing.get_args(m)) == 2 and typing.get_args(m)[1] is Ellipsis), None)
+        if item is not None:
+            for i, v in enumerate(value):
+                if (f := _fault(v, item, (*path, i))) is not None:
+                    return f
+    try:
+        msgspec.convert(value, t)
+    except msgspec.ValidationError as exc:
+        return _Fault(path, str(exc), value)
+    return None
+
+
+def _struct_fault(doc: dict, struct: type, path: tuple[str | int, ...]) -> _Fault | None:
+    fields = {f.encode_name: f for f in msgspec.structs.fields(struct) if not (struct is GcsConfig
+                                                                                and f.name == "source")}
+    for key in doc:
+        if key not in fields:
+            return _Fault(path, "unknown key", unknown=key, known=tuple(sorted(fields)))
+    for name, f in fields.items():
+        if name in doc:
+            if (fault := _fault(doc[name], f.type, (*path, name))) is not None:
+                return fault
+        elif f.required:
+            return _Fault((*path, name), "missing: the table needs it")
+    try:  # every key is right on its own: what is left is the table's own check (__post_init__)
+        msgspec.convert(doc, struct)
+    except msgspec.ValidationError as exc:
+        return _Fault(path, str(exc), doc)
+    return None
+
+
+def _config_error(doc: dict, source: str) -> ConfigError:
+    """The :class:`ConfigError` of a document the tree refuses, naming the key from the walk."""
+    f = _fault(doc, GcsConfig) or _Fault((), "not a configuration")
+    where = _where(f.path)
+    if f.unknown is not None:
+        return ConfigError(f"{source}: {where + ': ' if where else ''}unknown key {f.unknown!r}"
+                           + (f" (known: {', '.join(f.known)})" if f.known else ""), _where((*f.path, f.unknown)))
+    shown = "" if f.value is ... or isinstance(f.value, dict) else f" = {f.value!r}"
+    return ConfigError(f"{source}: {where}{shown}: {f.what[0].lower() + f.what[1:]}", where)
 
 
 def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None) -> GcsConfig:
@@ -435,16 +472,15 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         raise ConfigError(f"{source}: expected a table of keys")
     doc = dict(doc)
     if "source" in doc:  # where the tree came from: not a key of the file
-        known = ", ".join(k for k in _known_keys("") if k != "source")
-        raise ConfigError(f"{source}: unknown key 'source' (known: {known})")
+        raise _config_error(doc, source)
     missions = doc.get("mission")
     if isinstance(missions, list):  # `sysid = N` is the vessel id on network 0
         doc["mission"] = [({k: v for k, v in m.items() if k != "sysid"} | {"vessel": m["sysid"]})
                           if isinstance(m, dict) and "sysid" in m and "vessel" not in m else m for m in missions]
     try:
         cfg = msgspec.convert(doc, GcsConfig)
-    except msgspec.ValidationError as exc:
-        raise _config_error(exc, doc, source) from None
+    except msgspec.ValidationError:
+        raise _config_error(doc, source) from None
     return _checked(cfg, source, base)
 
 

@@ -44,7 +44,14 @@ class GcsError(Exception):
 
 
 class ConfigError(GcsError, ValueError):
-    """A configuration value is missing, of the wrong type or out of range."""
+    """A configuration value is missing, of the wrong type or out of range.
+
+    ``path`` is the key at fault as the file writes it (``link[0].network``), when one is.
+    """
+
+    def __init__(self, message: str, path: str | None = None) -> None:
+        super().__init__(message)
+        self.path = path
 
 
 class VesselIdError(GcsError, ValueError):
