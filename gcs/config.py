@@ -374,16 +374,20 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
 replace = msgspec.structs.replace  # the tree's own replace (flags on top of the file)
 
 
-def load_config(path: str | Path) -> GcsConfig:
-    """Read a ``gcs.toml``; raises :class:`ConfigError` naming the file, line or key."""
+def read_toml(path: str | Path) -> dict:
+    """The parsed document of a ``gcs.toml``; raises :class:`ConfigError` naming the file and line."""
     p = Path(path)
     try:
-        doc = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{p}: {exc}") from exc
-    return config_from_dict(doc, str(p), base=p.parent)
+
+
+def load_config(path: str | Path) -> GcsConfig:
+    """Read a ``gcs.toml``; raises :class:`ConfigError` naming the file, line or key."""
+    return config_from_dict(read_toml(path), str(path), base=Path(path).parent)
 
 
 class _Fault(msgspec.Struct, frozen=True):
@@ -487,35 +491,47 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
 def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
     """What the types cannot say: URLs, names, ids, and files that must exist (resolved)."""
     from .bus import BusKeyError, check_fleet
+    from .bus.keys import check_gcs_name
 
     try:
         check_fleet(cfg.fleet)
     except BusKeyError as exc:
-        raise ConfigError(f"{w}: fleet = {cfg.fleet!r}: {exc}") from None
+        raise ConfigError(f"{w}: fleet = {cfg.fleet!r}: {exc}", "fleet") from None
+    for key in ("name", "standby_for"):
+        try:
+            if (value := getattr(cfg.mesh, key)) is not None:
+                check_gcs_name(value)
+        except BusKeyError as exc:
+            raise ConfigError(f"{w}: mesh.{key} = {value!r}: {exc}", f"mesh.{key}") from None
+    if cfg.mesh.standby_for is not None and cfg.mesh.standby_for == cfg.mesh.name:
+        raise ConfigError(f"{w}: mesh.standby_for = {cfg.mesh.standby_for!r}: a GCS cannot stand by for itself",
+                          "mesh.standby_for")
     for i, lc in enumerate(cfg.links):
         try:
             parse_url(lc.url)
         except LinkUrlError as exc:
-            raise ConfigError(f"{w}: link[{i}].url: {exc}") from exc
+            raise ConfigError(f"{w}: link[{i}].url: {exc}", f"link[{i}].url") from exc
     if not cfg.links:
-        raise ConfigError(f"{w}: link: at least one link is needed")
+        raise ConfigError(f"{w}: link: at least one link is needed", "link")
     outs = []
     for i, out in enumerate(cfg.mavlink_outs):
         where = "mavlink_out" if len(cfg.mavlink_outs) == 1 else f"mavlink_out[{i}]"
         try:
             parse_url(out.url)
         except LinkUrlError as exc:
-            raise ConfigError(f"{w}: {where}.url: {exc}") from exc
+            raise ConfigError(f"{w}: {where}.url: {exc}", f"{where}.url") from exc
         if out.signing_key is not None:
             path = _resolve(base, out.signing_key)
             if not path.exists():
-                raise ConfigError(f"{w}: {where}.signing_key = {out.signing_key!r}: no such file ({path})")
+                raise ConfigError(f"{w}: {where}.signing_key = {out.signing_key!r}: no such file ({path})",
+                                  f"{where}.signing_key")
             out = replace(out, signing_key=str(path))
         outs.append(out)
     try:
         roster = tuple(check_vessel(v) for v in cfg.admission.roster)
     except VesselIdError as exc:
-        raise ConfigError(f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})") from None
+        raise ConfigError(f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})",
+                          "admission.roster") from None
     changes: dict[str, Any] = {"source": w}
     if any(o.signing_key for o in outs):  # the operators' key files, resolved
         changes["mavlink_out"] = outs[0] if isinstance(cfg.mavlink_out, MavlinkOutConfig) else tuple(outs)
@@ -530,7 +546,7 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             continue
         path = _resolve(base, value)
         if not (path.is_dir() if kind == "directory" else path.exists()):
-            raise ConfigError(f"{w}: {name} = {value!r}: no such {kind} ({path})")
+            raise ConfigError(f"{w}: {name} = {value!r}: no such {kind} ({path})", name)
         changes[name] = str(path)
     z = cfg.zenoh
     zfiles = {k: str(_resolve(base, getattr(z, k))) for k in ("users_file", "password_file", "ca", "cert", "key")
@@ -542,16 +558,17 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
     missions = []
     for i, m in enumerate(cfg.missions):
         mw = f"{w}: mission[{i}]"
+        mp = f"mission[{i}]"
         try:
             check_vessel(m.vid)
         except VesselIdError as exc:
-            raise ConfigError(f"{mw}.vessel: {exc}") from None
+            raise ConfigError(f"{mw}.vessel: {exc}", f"{mp}.vessel") from None
         path = _resolve(base, m.file)
         if not path.exists() and m.file in BUNDLED_MISSIONS:
             missions.append(m)  # a bundled name, read as every command reads it (planner.files)
             continue
         if not path.exists():
-            raise ConfigError(f"{mw}.file = {m.file!r}: no such file ({path}), and not a bundled mission")
+            raise ConfigError(f"{mw}.file = {m.file!r}: no such file ({path}), and not a bundled mission", f"{mp}.file")
         missions.append(replace(m, file=str(path)))
     changes["missions"] = tuple(missions)
     sv = cfg.survey
@@ -561,21 +578,23 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
         if sv.area not in BUNDLED_AREAS:
             path = _resolve(base, sv.area)
             if not path.exists():
-                raise ConfigError(f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area")
+                raise ConfigError(f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area",
+                                  "survey.area")
             sv = replace(sv, area=str(path))
         if not sv.vessels:
-            raise ConfigError(f"{w}: survey.vessels: a survey with an area needs the vessel ids that sail it")
+            raise ConfigError(f"{w}: survey.vessels: a survey with an area needs the vessel ids that sail it",
+                              "survey.vessels")
         for v in sv.vessels:
             try:
                 check_vessel(v)
             except VesselIdError as exc:
-                raise ConfigError(f"{w}: survey.vessels: {exc}") from None
+                raise ConfigError(f"{w}: survey.vessels: {exc}", "survey.vessels") from None
         changes["survey"] = sv
     if cfg.paths.missions is not None:
         folders = tuple(str(_resolve(base, f)) for f in cfg.paths.missions)
         for f in folders:
             if not Path(f).is_dir():
-                raise ConfigError(f"{w}: paths.missions: {f!r} is not a directory")
+                raise ConfigError(f"{w}: paths.missions: {f!r} is not a directory", "paths.missions")
         changes["paths"] = replace(cfg.paths, missions=folders)
     changes["admission"] = replace(cfg.admission, roster=roster)
     return replace(cfg, **changes)

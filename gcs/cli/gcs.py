@@ -86,125 +86,150 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def build_config(args: argparse.Namespace):
+    """The configuration: the flags as an overlay on the ``--config`` document, validated once by
+    :func:`gcs.config.config_from_dict`; an error a flag's value causes names the flag."""
     from pathlib import Path
 
-    from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, TlogConfig, load_config, replace
-    from gcs.vessel_id import VesselIdError
-    from gcs.vessel_id import check as check_vessel
-    from planner.mission import BUNDLED_MISSIONS
+    from gcs.config import ConfigError, config_from_dict, read_toml
 
-    cfg = load_config(args.config) if args.config else GcsConfig()
-    def links(flag: str, texts: list[str], kind: str) -> tuple[LinkConfig, ...]:
+    doc = read_toml(args.config) if args.config else {}
+    source = args.config or "<defaults>"
+    base = Path(args.config).parent if args.config else None
+    doc, flags = overlay(args, doc, absolute=base is not None)
+    try:
+        return config_from_dict(doc, source, base=base)
+    except ConfigError as exc:
+        flag = next((f for key, f in flags.items() if _under(exc.path, key)), None)
+        if flag is None:
+            raise
+        text = str(exc)
+        raise ConfigError(f"{flag}: {text.removeprefix(source + ': ')}", exc.path) from None
+
+
+def _under(path: str | None, key: str) -> bool:
+    """Whether the key path ``path`` (``link[0].url``) is ``key`` or inside it."""
+    return path is not None and (path == key or path.startswith((key + ".", key + "[")))
+
+
+def overlay(args: argparse.Namespace, doc: dict, absolute: bool = False) -> tuple[dict, dict[str, str]]:
+    """``doc`` with the flags on top, in the file's own shape, and which key each flag set (``{key
+    path: flag}``, to name the flag in an error). Paths a flag gives are the working directory's:
+    ``absolute`` makes them so, when the file's own are read from its folder."""
+    import os
+    from pathlib import Path
+
+    from msgspec import to_builtins
+
+    from gcs.config import ConfigError, GcsConfig, LinkConfig
+
+    doc, flags = {k: v for k, v in doc.items()}, {}
+
+    def put(key: str, value, flag: str, table: str | None = None) -> None:
+        if table is None:
+            doc[key] = value
+        else:
+            doc[table] = {**(doc.get(table) if isinstance(doc.get(table), dict) else {}), key: value}
+        flags[key if table is None else f"{table}.{key}"] = flag
+
+    def path(value: str) -> str:
+        return os.path.abspath(value) if absolute else value
+
+    def links(flag: str, texts: list[str], kind: str) -> list[dict]:
         try:
-            return tuple(LinkConfig.from_arg(t, kind) for t in texts)
+            return [to_builtins(LinkConfig.from_arg(t, kind)) for t in texts]
         except ConfigError as exc:
             raise ConfigError(f"{flag}: {exc}") from None
 
     if args.link:
-        cfg = replace(cfg, links=links("--link", args.link, "oceano"))
+        doc["link"] = links("--link", args.link, "oceano")
+        flags.update({f"link[{i}]": "--link" for i in range(len(args.link))})
     if args.standard_link:
-        cfg = replace(cfg, links=cfg.links + links("--standard-link", args.standard_link, "standard"))
-    if args.fleet:
-        cfg = replace(cfg, fleet=args.fleet)
-    mesh = cfg.mesh
-    if args.name:
-        mesh = replace(mesh, name=args.name)
-    if args.standby_for:
-        mesh = replace(mesh, standby_for=args.standby_for)
-    from gcs.bus.errors import BusKeyError
-    from gcs.bus.keys import check_gcs_name
-
-    for flag, value in (("--name (or [mesh] name)", mesh.name), ("--standby-for (or [mesh] standby_for)",
-                                                                  mesh.standby_for)):
-        try:
-            if value is not None:
-                check_gcs_name(value)
-        except BusKeyError as exc:
-            raise ConfigError(f"{flag}: {exc}") from None
-    if mesh.standby_for is not None and mesh.standby_for == mesh.name:
-        raise ConfigError(f"--standby-for {mesh.standby_for!r}: a GCS cannot stand by for itself")
-    cfg = replace(cfg, mesh=mesh)
-    z = cfg.zenoh
-    if args.no_zenoh:
-        z = replace(z, enabled=False)
-    if args.zenoh_listen:
-        z = replace(z, listen=tuple(args.zenoh_listen))
-    if args.zenoh_connect:
-        z = replace(z, mode="peer", connect=tuple(args.zenoh_connect), listen=tuple(args.zenoh_listen or ()))
-    if args.cfg:
-        z = replace(z, overrides=tuple(args.cfg))
-    cfg = replace(cfg, zenoh=z)
-    if args.zenoh_users:
-        z = replace(z, users_file=args.zenoh_users)
-    if args.zenoh_operator:
-        z = replace(z, operators=tuple(args.zenoh_operator))
-    if args.zenoh_user:
-        z = replace(z, user=args.zenoh_user, password_file=args.zenoh_password_file)
-    for flag, name in (("zenoh_tls_ca", "ca"), ("zenoh_tls_cert", "cert"), ("zenoh_tls_key", "key"),
-                       ("zenoh_mtls", "mtls")):
-        if getattr(args, flag):
-            z = replace(z, **{name: getattr(args, flag)})
-    cfg = replace(cfg, zenoh=z)
-    if args.signing_key:
-        from dialect.signing import SigningKeyError, load_key
-
-        try:
-            load_key(args.signing_key)
-        except (SigningKeyError, OSError) as exc:
-            raise ConfigError(f"--signing-key {args.signing_key}: {exc}") from exc
-        cfg = replace(cfg, signing_key=args.signing_key)
-    if args.signing_key_dir:
-        if not Path(args.signing_key_dir).is_dir():
-            raise ConfigError(f"--signing-key-dir {args.signing_key_dir}: not a directory")
-        cfg = replace(cfg, signing_key_dir=args.signing_key_dir)
+        have = doc.get("link", to_builtins(GcsConfig().links))
+        have = list(have) if isinstance(have, list) else [have]
+        doc["link"] = have + links("--standard-link", args.standard_link, "standard")
+        flags.update({f"link[{i}]": "--standard-link" for i in range(len(have), len(doc["link"]))})
     if args.accept_unsigned:
-        cfg = replace(cfg, links=tuple(replace(lc, accept_unsigned=True) for lc in cfg.links))
+        have = doc.get("link", to_builtins(GcsConfig().links))
+        doc["link"] = [{**lc, "accept_unsigned": True} if isinstance(lc, dict) else lc
+                       for lc in (have if isinstance(have, list) else [have])]
+    for flag, key, value in (("--fleet", "fleet", args.fleet), ("--states-out", "states_out", args.states_out),
+                             ("--state-db", "state_db", args.state_db), ("--geofence", "geofence", args.geofence),
+                             ("--signing-key", "signing_key", args.signing_key),
+                             ("--signing-key-dir", "signing_key_dir", args.signing_key_dir)):
+        if value:
+            put(key, value if key == "fleet" else path(value), flag)
+    if args.fresh_state:
+        put("fresh_state", True, "--fresh-state")
+    if args.name:
+        put("name", args.name, "--name", "mesh")
+    if args.standby_for:
+        put("standby_for", args.standby_for, "--standby-for", "mesh")
+    _zenoh(args, put, path)
     if args.roster:
         try:
-            roster = tuple(check_vessel(int(t)) for t in args.roster.split(",") if t.strip())
-        except (ValueError, VesselIdError) as exc:
+            put("roster", [int(t) for t in args.roster.split(",") if t.strip()], "--roster", "admission")
+        except ValueError as exc:
             raise ConfigError(f"--roster {args.roster!r}: expected vessel ids like 1,2,1001 ({exc})") from None
-        cfg = replace(cfg, admission=replace(cfg.admission, roster=roster))
-    if args.geofence:
-        if not Path(args.geofence).exists():
-            raise ConfigError(f"--geofence {args.geofence}: no such file")
-        cfg = replace(cfg, geofence=args.geofence)
-    if args.fresh_state:
-        cfg = replace(cfg, fresh_state=True)
     if args.mavlink_out:
-        cfg = replace(cfg, mavlink_out=_mavlink_outs(args.mavlink_out))
-    for name in ("states_out", "state_db"):
-        if getattr(args, name):
-            cfg = replace(cfg, **{name: getattr(args, name)})
+        put("mavlink_out", list(_mavlink_outs(args.mavlink_out)), "--mavlink-out")
+        flags.update({f"mavlink_out[{i}]": "--mavlink-out" for i in range(len(args.mavlink_out))})
     if args.tlog:  # the path from the flag, the rotation of the file's [tlog]
-        cfg = replace(cfg, tlog=replace(cfg.tlog, path=args.tlog) if isinstance(cfg.tlog, TlogConfig) else args.tlog)
+        tlog = doc.get("tlog")
+        put("tlog", {**tlog, "path": path(args.tlog)} if isinstance(tlog, dict) else path(args.tlog), "--tlog")
     if args.mavlink_out_key:
-        if not Path(args.mavlink_out_key).is_file():
-            raise ConfigError(f"--mavlink-out-key {args.mavlink_out_key}: no such file")
-        if not cfg.mavlink_outs:
+        outs = doc.get("mavlink_out")
+        outs = [] if outs is None else [{"url": o} if isinstance(o, str) else o
+                                        for o in (outs if isinstance(outs, list) else [outs])]
+        if not outs:
             raise ConfigError("--mavlink-out-key: no MAVLink out to sign (--mavlink-out URL or [mavlink_out] url)")
-        cfg = replace(cfg, mavlink_out=tuple(o if o.signing_key else replace(o, signing_key=args.mavlink_out_key)
-                                             for o in cfg.mavlink_outs))
+        doc["mavlink_out"] = [o if not isinstance(o, dict) or o.get("signing_key") else
+                              {**o, "signing_key": path(args.mavlink_out_key)} for o in outs]
+        flags.update({f"mavlink_out[{i}].signing_key": "--mavlink-out-key" for i in range(len(outs))})
     if args.lost_after is not None:
-        if not args.lost_after > 0:
-            raise ConfigError(f"--lost-after {args.lost_after}: must be positive")
-        cfg = replace(cfg, registry=replace(cfg.registry, lost_after_s=args.lost_after))
-    missions = list(cfg.missions)
+        put("lost_after_s", args.lost_after, "--lost-after", "registry")
+    missions = doc.get("mission", [])
+    missions = list(missions) if isinstance(missions, list) else [missions]
     for spec in args.mission:
         vid, sep, file = spec.partition(":")
-        if not sep or not vid.isdigit() or not (Path(file).exists() or file in BUNDLED_MISSIONS):
-            raise ConfigError(f"--mission {spec!r}: expected VESSEL:FILE with an existing file or a bundled "
-                              f"mission ({', '.join(sorted(BUNDLED_MISSIONS))})")
-        try:
-            missions.append(MissionConfig(check_vessel(int(vid)), file))
-        except VesselIdError as exc:
-            raise ConfigError(f"--mission {spec!r}: {exc}") from None
-    return replace(cfg, missions=tuple(missions))
+        if not sep or not vid.isdigit():
+            raise ConfigError(f"--mission {spec!r}: expected VESSEL:FILE (a file, or a bundled mission)")
+        flags[f"mission[{len(missions)}]"] = f"--mission {spec!r}"
+        # a file here is the working directory's; any other name may be a bundled mission
+        missions.append({"vessel": int(vid), "file": path(file) if Path(file).exists() else file})
+    if args.mission:
+        doc["mission"] = missions
+    return doc, flags
 
 
-def _mavlink_outs(texts: list[str]):
+def _zenoh(args: argparse.Namespace, put, path) -> None:
+    """The ``--zenoh-*`` flags (and ``--no-zenoh``, ``--cfg``) onto ``[zenoh]``."""
+    z = "zenoh"
+    if args.no_zenoh:
+        put("enabled", False, "--no-zenoh", z)
+    if args.zenoh_listen:
+        put("listen", list(args.zenoh_listen), "--zenoh-listen", z)
+    if args.zenoh_connect:  # joining a mesh: listen only where asked to
+        put("mode", "peer", "--zenoh-connect", z)
+        put("connect", list(args.zenoh_connect), "--zenoh-connect", z)
+        put("listen", list(args.zenoh_listen or ()), "--zenoh-listen", z)
+    if args.cfg:
+        put("overrides", list(args.cfg), "--cfg", z)
+    if args.zenoh_users:
+        put("users_file", path(args.zenoh_users), "--zenoh-users", z)
+    if args.zenoh_operator:
+        put("operators", list(args.zenoh_operator), "--zenoh-operator", z)
+    if args.zenoh_user:
+        put("user", args.zenoh_user, "--zenoh-user", z)
+        put("password_file", args.zenoh_password_file and path(args.zenoh_password_file), "--zenoh-password-file", z)
+    for flag, key in (("zenoh_tls_ca", "ca"), ("zenoh_tls_cert", "cert"), ("zenoh_tls_key", "key"),
+                      ("zenoh_mtls", "mtls")):
+        if value := getattr(args, flag):
+            put(key, value if key == "mtls" else path(value), "--" + flag.replace("_", "-"), z)
+
+
+def _mavlink_outs(texts: list[str]) -> list[dict]:
     """``--mavlink-out URL[?network=N]``, each an endpoint (the query as ``--link`` writes it)."""
-    from gcs.config import ConfigError, LinkConfig, MavlinkOutConfig
+    from gcs.config import ConfigError, LinkConfig
 
     outs = []
     for text in texts:
@@ -214,8 +239,8 @@ def _mavlink_outs(texts: list[str]):
             raise ConfigError(f"--mavlink-out: {exc}") from None
         if lc.accept_unsigned:
             raise ConfigError(f"--mavlink-out {text!r}: accept_unsigned is a link's; an endpoint takes ?network=N")
-        outs.append(MavlinkOutConfig(lc.url, network=lc.network))
-    return tuple(outs)
+        outs.append({"url": lc.url, "network": lc.network})
+    return outs
 
 
 def _mesh(cfg, bus):
