@@ -169,3 +169,61 @@ def test_the_cycle_check_sees_a_cycle() -> None:
     modules = {"p": Path("p/__init__.py"), "p.a": Path("p/a.py"), "p.b": Path("p/b.py")}
     assert _resolve("p.a.thing", modules) == "p.a" and _resolve("p.zzz", modules) == "p"
     assert _resolve("numpy.linalg", modules) is None
+
+
+# -- each fact once ------------------------------------------------------------------------------
+# The units and conventions of dialect/units.py (degrees x 1e7, compass <-> ENU, gravity, the
+# radio's framing) and the vessel-id arithmetic of gcs/vessel_id.py are written there only. The
+# check reads tokens, not text, so words in docstrings and comments ("1e-7 degrees") are free.
+
+#: Where each fact is written, and may be.
+FACT_HOMES = ("dialect/units.py", "gcs/vessel_id.py")
+
+
+def _fact_sites(path: Path) -> list[str]:
+    """``line: what`` for every by-hand unit, convention or vessel-id arithmetic in ``path``."""
+    import io
+    import tokenize
+
+    skip = (tokenize.COMMENT, tokenize.NL, tokenize.NEWLINE, tokenize.INDENT, tokenize.DEDENT, tokenize.STRING)
+    toks = [t for t in tokenize.generate_tokens(io.StringIO(path.read_text()).readline) if t.type not in skip]
+    out = []
+    for i, t in enumerate(toks):
+        before = toks[i - 1].string if i else ""
+        after = toks[i + 1].string if i + 1 < len(toks) else ""
+        near = (before, after)
+        if t.type == tokenize.NUMBER:
+            value = ast.literal_eval(t.string)  # 0x3F, 1_000 and 2j too
+            if value in (1e7, 1e-7) and ("*" in near or "/" in near):
+                out.append(f"{t.start[0]}: degrees x 1e7 by hand (dialect.units.deg_to_e7 / e7_to_deg)")
+            elif value in (9.80665, 9.81):
+                out.append(f"{t.start[0]}: gravity by hand (dialect.units.G_MPS2)")
+            elif value == 9600:
+                out.append(f"{t.start[0]}: the radio's baud by hand (dialect.units.BAUD)")
+            elif value == 2 and before == "/" and after == "-" and i >= 2 and toks[i - 2].string == "pi":
+                out.append(f"{t.start[0]}: compass <-> ENU by hand (dialect.units.compass_rad / enu_from_compass)")
+        elif t.type == tokenize.NAME and t.string == "STRIDE":
+            in_divmod = before == "," and any(toks[j].string == "divmod" for j in range(max(0, i - 6), i))
+            if in_divmod or {"*", "/", "//", "%", "+", "-"} & set(near):
+                out.append(f"{t.start[0]}: vessel-id arithmetic by hand (gcs.vessel_id)")
+    return out
+
+
+def test_each_fact_is_written_once() -> None:
+    sites = []
+    for package in (*PACKAGES, "benchmarks"):
+        for path in sorted((REPO / package).rglob("*.py")):
+            rel = path.relative_to(REPO).as_posix()
+            if rel in FACT_HOMES or rel.startswith("dialect/_generated/"):
+                continue
+            sites += [f"{rel}:{s}" for s in _fact_sites(path)]
+    assert sites == [], "facts written by hand (use their one module):\n" + "\n".join(sites)
+
+
+def test_the_fact_check_sees_each_fact(tmp_path: Path) -> None:
+    # The check itself: one of each by-hand fact is seen, the same words in a docstring are not.
+    src = tmp_path / "m.py"
+    src.write_text('"""1e-7 degrees, 9.81, STRIDE * 2"""\n'
+                   "a = lat * 1e7\nb = x * 1e-7\ng = 9.80665\nh = (math.pi / 2 - yaw) % tau\n"
+                   "n = vid // STRIDE\nm, s = divmod(vid, STRIDE)\nr = 9600\nok = STRIDE\ntol = dict(atol=1e-7)\n")
+    assert [s.split(":")[0] for s in _fact_sites(src)] == ["2", "3", "4", "5", "6", "7", "8"]
