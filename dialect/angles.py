@@ -3,7 +3,8 @@
 Every package wraps headings and heading errors the same way (the estimator's innovations, the
 planner's turn angles, the simulator's guidance, a stock boat's mission yaw), so the convention
 lives at the bottom of the house, here. ``estimator._kernel`` keeps a numba twin of it (compiled
-code cannot call this one), tested equal to it.
+code cannot call this one), tested equal to it. The other conventions (compass <-> ENU, degrees
+x 1e7, gravity, the radio's framing) are in :mod:`dialect.units`, which re-exports this one.
 """
 
 from __future__ import annotations

@@ -109,7 +109,7 @@ def _standard_frames(enc: Encoder, s: VesselSample) -> list[bytes]:
     compass = compass_rad(s.heading_rad)  # NED yaw, clockwise from north
     gpi = mav.MAVLink_global_position_int_message(
         s.time_boot_ms, deg_to_e7(lat), deg_to_e7(lon), 43_000, 150, round(s.vy_mps * 100),
-        round(s.vx_mps * 100), 2, round(math.degrees(compass) * 100) % 36000)
+        round(s.vx_mps * 100), 2, compass_cdeg(s.heading_rad))
     att = mav.MAVLink_attitude_message(s.time_boot_ms, 0.021, -0.013, compass - math.pi, 0.004, -0.002,
                                       -s.yaw_rate_radps)
     imu = mav.MAVLink_scaled_imu_message(
