@@ -93,7 +93,7 @@ def build_config(args: argparse.Namespace):
     from gcs.config import ConfigError, config_from_dict, read_toml
 
     doc = read_toml(args.config) if args.config else {}
-    source = args.config or "<defaults>"
+    source = str(Path(args.config)) if args.config else "<defaults>"
     base = Path(args.config).parent if args.config else None
     doc, flags = overlay(args, doc, absolute=base is not None)
     try:
