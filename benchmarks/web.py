@@ -88,7 +88,7 @@ async def _receive(ws, lat: list, counts: list, i: int, stop: asyncio.Event) -> 
     while not stop.is_set():
         try:
             msg = await asyncio.wait_for(ws.receive(), 0.5)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             continue
         if msg.type != aiohttp.WSMsgType.TEXT:
             break

@@ -93,7 +93,9 @@ class FixedField:
             return q % self.wrap
         if q < self.lo or q > self.hi:
             raise DialectRangeError(
-                name, value, f"[{self.lo * self.step:.6g}, {self.hi * self.step:.6g}] in steps of {self.step:.6g}"
+                name,
+                value,
+                f"[{self.lo * self.step:.6g}, {self.hi * self.step:.6g}] in steps of {self.step:.6g}",
             )
         return q
 
@@ -161,7 +163,7 @@ class BitWriter:
 class BitReader:
     """Read unsigned integers of given widths from a little-endian bit stream."""
 
-    __slots__ = ("_acc", "_pos", "_len")
+    __slots__ = ("_acc", "_len", "_pos")
 
     def __init__(self, data: bytes) -> None:
         self._acc = int.from_bytes(data, "little")
@@ -170,7 +172,9 @@ class BitReader:
 
     def get(self, bits: int) -> int:
         if self._pos + bits > self._len:
-            raise DialectDecodeError("bit stream", f"needs {self._pos + bits} bits, has {self._len}")
+            raise DialectDecodeError(
+                "bit stream", f"needs {self._pos + bits} bits, has {self._len}"
+            )
         raw = (self._acc >> self._pos) & ((1 << bits) - 1)
         self._pos += bits
         return raw
@@ -193,14 +197,17 @@ def quantize_sample(values: tuple[float, ...], valid: int) -> tuple[int, ...]:
     if not 0 <= valid <= ALL_VALID:
         raise DialectRangeError("valid", valid, "a bitmask in [0, 255]")
     return tuple(
-        f.quantize(v) if valid >> i & 1 else 0 for i, (f, v) in enumerate(zip(SAMPLE_FIELDS, values))
+        f.quantize(v) if valid >> i & 1 else 0
+        for i, (f, v) in enumerate(zip(SAMPLE_FIELDS, values))
     )
 
 
 def dequantize_sample(counts: tuple[int, ...], valid: int) -> tuple[float, ...]:
     """Physical values of the counts; NaN where the validity bit is clear."""
     return tuple(
-        (q * step - _TWO_PI if wrap and q * step > math.pi else q * step) if valid >> i & 1 else math.nan
+        (q * step - _TWO_PI if wrap and q * step > math.pi else q * step)
+        if valid >> i & 1
+        else math.nan
         for i, ((_, step, wrap, _, _), q) in enumerate(zip(_DECODE, counts))
     )
 
@@ -274,10 +281,14 @@ def pack_batch(times_ms: list[int], counts: list[tuple[int, ...]], valids: list[
         prev = list(counts[0])
         columns: list[list[int]] = [[] for _ in range(1 + len(SAMPLE_FIELDS))]
         for k in range(1, n):
-            dt = serial_delta(times_ms[k], times_ms[k - 1], UINT32_RANGE)  # over the wrap: a step on
+            dt = serial_delta(
+                times_ms[k], times_ms[k - 1], UINT32_RANGE
+            )  # over the wrap: a step on
             if dt < 0:
                 raise DialectRangeError(
-                    f"samples[{k}].time_boot_ms", times_ms[k], f">= {times_ms[k - 1]} (the sample before it)"
+                    f"samples[{k}].time_boot_ms",
+                    times_ms[k],
+                    f">= {times_ms[k - 1]} (the sample before it)",
                 )
             columns[0].append(dt)
             for i, f in enumerate(SAMPLE_FIELDS):
@@ -285,7 +296,9 @@ def pack_batch(times_ms: list[int], counts: list[tuple[int, ...]], valids: list[
                 d = q - prev[i]
                 columns[i + 1].append(_wrap_heading_delta(d) if f.wrap else d)
                 prev[i] = q
-        widths = [max(dt.bit_length() for dt in columns[0])] + [_signed_width(c) for c in columns[1:]]
+        widths = [max(dt.bit_length() for dt in columns[0])] + [
+            _signed_width(c) for c in columns[1:]
+        ]
         for width in widths:
             w.put(width, WIDTH_BITS)
         constant = all(v == valids[0] for v in valids)
@@ -299,12 +312,16 @@ def pack_batch(times_ms: list[int], counts: list[tuple[int, ...]], valids: list[
     data = w.to_bytes()
     if len(data) > BATCH_DATA_BYTES:
         raise BatchOverflowError(
-            "samples", f"{n} samples packing to {len(data)} bytes", f"at most {BATCH_DATA_BYTES} bytes per batch"
+            "samples",
+            f"{n} samples packing to {len(data)} bytes",
+            f"at most {BATCH_DATA_BYTES} bytes per batch",
         )
     return data
 
 
-def unpack_batch(time0_ms: int, count: int, data: bytes) -> tuple[list[int], list[tuple[int, ...]], list[int]]:
+def unpack_batch(
+    time0_ms: int, count: int, data: bytes
+) -> tuple[list[int], list[tuple[int, ...]], list[int]]:
     """Times, counts and validity bytes of every sample of a packed batch.
 
     Raises
@@ -330,7 +347,9 @@ def unpack_batch(time0_ms: int, count: int, data: bytes) -> tuple[list[int], lis
                 if wrap:
                     q %= wrap
                 elif not lo <= q <= hi:
-                    raise DialectDecodeError("OCEANO_SAMPLE_BATCH", f"{name} count {q} outside [{lo}, {hi}]")
+                    raise DialectDecodeError(
+                        "OCEANO_SAMPLE_BATCH", f"{name} count {q} outside [{lo}, {hi}]"
+                    )
                 prev[i] = q
             times.append(t)
             counts.append(tuple(prev))
@@ -342,7 +361,9 @@ _SPEED_FIELD = FixedField("speed_mps", 9, WINDOW_SPEED_STEP_MPS)  # range checke
 _POINT_FIELD = FixedField("x_m", 32, 0.01)
 
 
-def pack_window_points(x_m: np.ndarray, y_m: np.ndarray, speed_mps: np.ndarray) -> tuple[int, int, bytes]:
+def pack_window_points(
+    x_m: np.ndarray, y_m: np.ndarray, speed_mps: np.ndarray
+) -> tuple[int, int, bytes]:
     """First point's absolute counts and the packed per-point bytes of a window.
 
     Returns
@@ -363,10 +384,14 @@ def pack_window_points(x_m: np.ndarray, y_m: np.ndarray, speed_mps: np.ndarray) 
         qy = _POINT_FIELD.quantize(float(y_m[i]), f"points[{i}].y_m")
         v = float(speed_mps[i])
         if not math.isfinite(v) or v < 0:
-            raise DialectRangeError(f"points[{i}].speed_mps", v, f"[0, {255 * WINDOW_SPEED_STEP_MPS}]")
+            raise DialectRangeError(
+                f"points[{i}].speed_mps", v, f"[0, {255 * WINDOW_SPEED_STEP_MPS}]"
+            )
         qv = _SPEED_FIELD.quantize(v, f"points[{i}].speed_mps")
         if qv > 255:
-            raise DialectRangeError(f"points[{i}].speed_mps", v, f"[0, {255 * WINDOW_SPEED_STEP_MPS}]")
+            raise DialectRangeError(
+                f"points[{i}].speed_mps", v, f"[0, {255 * WINDOW_SPEED_STEP_MPS}]"
+            )
         if i == 0:
             x0, y0 = qx, qy
             dx = dy = 0
@@ -375,19 +400,29 @@ def pack_window_points(x_m: np.ndarray, y_m: np.ndarray, speed_mps: np.ndarray) 
             for name, d in (("dx", dx), ("dy", dy)):
                 if not -32768 <= d <= 32767:
                     raise DialectRangeError(
-                        f"points[{i}].{name}_m", d / 100, "[-327.68, 327.67] m from the point before"
+                        f"points[{i}].{name}_m",
+                        d / 100,
+                        "[-327.68, 327.67] m from the point before",
                     )
         prev_x, prev_y = qx, qy
-        out += dx.to_bytes(2, "little", signed=True) + dy.to_bytes(2, "little", signed=True) + bytes((qv,))
+        out += (
+            dx.to_bytes(2, "little", signed=True)
+            + dy.to_bytes(2, "little", signed=True)
+            + bytes((qv,))
+        )
     return x0, y0, bytes(out)
 
 
 def unpack_window_points(x0_cm: int, y0_cm: int, count: int, points: bytes) -> np.ndarray:
     """Points of a window as an array of shape (count, 3): x m, y m, speed m/s."""
     if not 1 <= count <= WINDOW_MAX_POINTS:
-        raise DialectDecodeError("OCEANO_PATH_WINDOW", f"count {count} outside [1, {WINDOW_MAX_POINTS}]")
-    raw = np.frombuffer(bytes(points[: count * WINDOW_POINT_BYTES]).ljust(count * WINDOW_POINT_BYTES, b"\0"),
-                        dtype=np.dtype([("dx", "<i2"), ("dy", "<i2"), ("v", "u1")]))
+        raise DialectDecodeError(
+            "OCEANO_PATH_WINDOW", f"count {count} outside [1, {WINDOW_MAX_POINTS}]"
+        )
+    raw = np.frombuffer(
+        bytes(points[: count * WINDOW_POINT_BYTES]).ljust(count * WINDOW_POINT_BYTES, b"\0"),
+        dtype=np.dtype([("dx", "<i2"), ("dy", "<i2"), ("v", "u1")]),
+    )
     xs = x0_cm + np.cumsum(raw["dx"].astype(np.int64))
     ys = y0_cm + np.cumsum(raw["dy"].astype(np.int64))
     return np.column_stack((xs * 0.01, ys * 0.01, raw["v"] * WINDOW_SPEED_STEP_MPS))

@@ -24,9 +24,18 @@ def _valid_frames(rng: np.random.Generator, n: int) -> list[bytes]:
     out = []
     for k in range(n):
         if k % 2:
-            out.append(enc.encode(VesselSample(int(rng.integers(0, 2**32)), *rng.uniform(-100, 100, 2),
-                                               *rng.uniform(-20, 20, 4), float(rng.uniform(-3, 3)),
-                                               float(rng.uniform(-1, 1)), valid=int(rng.integers(0, 256)))))
+            out.append(
+                enc.encode(
+                    VesselSample(
+                        int(rng.integers(0, 2**32)),
+                        *rng.uniform(-100, 100, 2),
+                        *rng.uniform(-20, 20, 4),
+                        float(rng.uniform(-3, 3)),
+                        float(rng.uniform(-1, 1)),
+                        valid=int(rng.integers(0, 256)),
+                    )
+                )
+            )
         else:
             out.append(enc.encode(mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3)))
     return out
@@ -38,7 +47,9 @@ def _random_id_frame(rng: np.random.Generator, seq: int) -> bytes:
     cls = mav.mavlink_map[msgid]
     length = int(rng.integers(0, cls.unpacker.size + 1))
     payload = rng.integers(0, 256, length, dtype=np.uint8).tobytes()
-    header = bytes([0xFD, length, 0, 0, seq & 0xFF, 9, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16])
+    header = bytes(
+        [0xFD, length, 0, 0, seq & 0xFF, 9, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16]
+    )
     crc = mav.x25crc(header[1:] + payload + bytes([cls.crc_extra])).crc
     return header + payload + crc.to_bytes(2, "little")
 
@@ -52,7 +63,9 @@ def cases(n: int, seed: int = 0) -> Iterator[tuple[bytes, bytes]]:
         kind = i % 5
         base = pool[int(rng.integers(len(pool)))]
         if kind == 0:  # random bytes, with start markers sprinkled in
-            data = bytearray(rng.integers(0, 256, int(rng.integers(0, 120)), dtype=np.uint8).tobytes())
+            data = bytearray(
+                rng.integers(0, 256, int(rng.integers(0, 120)), dtype=np.uint8).tobytes()
+            )
             for _ in range(int(rng.integers(0, 4))):
                 if data:
                     data[int(rng.integers(len(data)))] = 0xFD

@@ -56,8 +56,12 @@ def generate_c(outdir: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m dialect.generate", description=__doc__.split("\n")[0])
-    parser.add_argument("--c", metavar="OUTDIR", type=Path, help="write C headers to OUTDIR instead")
+    parser = argparse.ArgumentParser(
+        prog="python -m dialect.generate", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument(
+        "--c", metavar="OUTDIR", type=Path, help="write C headers to OUTDIR instead"
+    )
     args = parser.parse_args(argv)
     if args.c is not None:
         print(generate_c(args.c))

@@ -107,7 +107,7 @@ def fingerprint(key: bytes) -> str:
     fleet's keys apart and reveal nothing usable about the key.
     """
     digest = hashlib.sha256(b"oceano-key-id\0" + _check_key(key)).hexdigest()[:16]
-    return ":".join(digest[i:i + 4] for i in range(0, 16, 4))
+    return ":".join(digest[i : i + 4] for i in range(0, 16, 4))
 
 
 def create_key_file(path: str | os.PathLike, *, force: bool = False) -> bytes:
@@ -160,15 +160,21 @@ def load_key(path: str | os.PathLike, *, check_mode: bool = True) -> bytes:
     except (OSError, UnicodeDecodeError) as exc:
         raise SigningKeyError(f"{p}: cannot read the key file ({exc})") from None
     if check_mode and os.name == "posix" and st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise SigningKeyError(f"{p}: mode {stat.S_IMODE(st.st_mode):04o}, a key file must be 0600 "
-                              f"(chmod 600 {p.name})")
+        raise SigningKeyError(
+            f"{p}: mode {stat.S_IMODE(st.st_mode):04o}, a key file must be 0600 "
+            f"(chmod 600 {p.name})"
+        )
     hexkey = text.strip()
     if len(hexkey) != 2 * KEY_LEN:
-        raise SigningKeyError(f"{p}: {len(hexkey)} characters, need {2 * KEY_LEN} hex characters on one line")
+        raise SigningKeyError(
+            f"{p}: {len(hexkey)} characters, need {2 * KEY_LEN} hex characters on one line"
+        )
     try:
         return bytes.fromhex(hexkey)
     except ValueError:
-        raise SigningKeyError(f"{p}: not hexadecimal; need {2 * KEY_LEN} hex characters on one line") from None
+        raise SigningKeyError(
+            f"{p}: not hexadecimal; need {2 * KEY_LEN} hex characters on one line"
+        ) from None
 
 
 #: What ``oceano keys rotate FILE`` names the key it replaces: ``FILE`` + this.
@@ -196,7 +202,9 @@ def rotate_key_file(path: str | os.PathLike) -> tuple[bytes, bytes]:
     p, prev = Path(path), previous_path(path)
     old = load_key(p)
     if prev.exists():
-        raise SigningKeyError(f"{p}: {prev.name} exists: retire the previous key first (oceano keys retire)")
+        raise SigningKeyError(
+            f"{p}: {prev.name} exists: retire the previous key first (oceano keys retire)"
+        )
     tmp = p.with_name(f".{p.name}.{secrets.token_hex(4)}.tmp")
     new = create_key_file(tmp)
     try:
@@ -274,10 +282,17 @@ class SignatureVerifier:
         key takes the fleet key for the GCS's beacon only).
     """
 
-    def __init__(self, keys: KeySpec, *, accept_unsigned: bool = False, replay_window_s: float = 60.0,
-                 allow_unsigned_msgids: Iterable[int] = (), clock: Callable[[], float] | None = None,
-                 max_lead_s: float | None = None,
-                 msgid_keys: Mapping[int, "bytes | Iterable[bytes]"] | None = None) -> None:
+    def __init__(
+        self,
+        keys: KeySpec,
+        *,
+        accept_unsigned: bool = False,
+        replay_window_s: float = 60.0,
+        allow_unsigned_msgids: Iterable[int] = (),
+        clock: Callable[[], float] | None = None,
+        max_lead_s: float | None = None,
+        msgid_keys: Mapping[int, bytes | Iterable[bytes]] | None = None,
+    ) -> None:
         self.rekey(keys, msgid_keys)
         if not replay_window_s >= 0:
             raise ValueError(f"replay_window_s = {replay_window_s!r}: must be >= 0")
@@ -287,16 +302,22 @@ class SignatureVerifier:
         if max_lead_s is not None and not max_lead_s >= 0:
             raise ValueError(f"max_lead_s = {max_lead_s!r}: must be >= 0")
         self.clock = clock
-        self.lead_ticks = None if max_lead_s is None or clock is None else int(max_lead_s * TICKS_PER_S)
+        self.lead_ticks = (
+            None if max_lead_s is None or clock is None else int(max_lead_s * TICKS_PER_S)
+        )
         self.newest = 0  # newest timestamp accepted (ticks)
-        self.streams: dict[tuple[int, int, int], int] = {}  # (link_id, sysid, compid) → last timestamp
+        self.streams: dict[
+            tuple[int, int, int], int
+        ] = {}  # (link_id, sysid, compid) → last timestamp
         #: Per stream, the (timestamp, signature) of each frame accepted ahead of the clock that the
         #: stream's timestamp has not passed: the same frame again is a replay, but a frame dated the same
         #: tick by another sender is not (a key holder cannot claim the genuine sender's next ticks).
         self._ahead: dict[tuple[int, int, int], set[tuple[int, bytes]]] = {}
         self.counts = {v.value: 0 for v in Verdict}
 
-    def rekey(self, keys: KeySpec, msgid_keys: Mapping[int, "bytes | Iterable[bytes]"] | None = None) -> None:
+    def rekey(
+        self, keys: KeySpec, msgid_keys: Mapping[int, bytes | Iterable[bytes]] | None = None
+    ) -> None:
         """Use ``keys`` (and ``msgid_keys``) from now on, as the constructor takes them.
 
         The streams' timestamps are kept, so a frame refused as a replay before is refused after;
@@ -320,7 +341,9 @@ class SignatureVerifier:
         #: Frames accepted (``SIGNED``) per key held, e.g. to tell when a peer signs with a new key.
         self.accepted_by_key: dict[bytes, int] = {k: old.get(k, 0) for k in held}
         #: The key that verified each source system's latest accepted frame (at most 256 entries).
-        self.key_of: dict[int, bytes] = {s: k for s, k in getattr(self, "key_of", {}).items() if k in held}
+        self.key_of: dict[int, bytes] = {
+            s: k for s, k in getattr(self, "key_of", {}).items() if k in held
+        }
 
     def forget(self, sysid: int | None = None) -> None:
         """Forget the streams of ``sysid`` (None: all), so their next frame starts a new stream.
@@ -352,8 +375,14 @@ class SignatureVerifier:
             return Verdict.UNSIGNED
         link_id, timestamp = signature_fields(raw)
         sig, body = raw[-6:], raw[:-6]
-        key = next((k for k in self.keys_for(sysid, msgid) if hmac.compare_digest(compute_signature(k, body), sig)),
-                   None)
+        key = next(
+            (
+                k
+                for k in self.keys_for(sysid, msgid)
+                if hmac.compare_digest(compute_signature(k, body), sig)
+            ),
+            None,
+        )
         if key is None:
             return Verdict.BAD_SIGNATURE
         now = unix_to_ticks(self.clock()) if self.clock is not None else None
@@ -388,6 +417,23 @@ class SignatureVerifier:
         self.key_of[sysid] = key
         return Verdict.SIGNED
 
-__all__ = ["KEY_LEN", "MAX_AHEAD_FRAMES", "PREVIOUS_SUFFIX", "SigningKeyError", "SignatureVerifier", "Verdict",
-           "compute_signature", "create_key_file", "fingerprint", "load_key", "load_key_pair", "previous_path",
-           "retire_key_file", "rotate_key_file", "signature_fields", "ticks_to_unix", "unix_to_ticks"]
+
+__all__ = [
+    "KEY_LEN",
+    "MAX_AHEAD_FRAMES",
+    "PREVIOUS_SUFFIX",
+    "SignatureVerifier",
+    "SigningKeyError",
+    "Verdict",
+    "compute_signature",
+    "create_key_file",
+    "fingerprint",
+    "load_key",
+    "load_key_pair",
+    "previous_path",
+    "retire_key_file",
+    "rotate_key_file",
+    "signature_fields",
+    "ticks_to_unix",
+    "unix_to_ticks",
+]

@@ -70,10 +70,15 @@ class BadKind(enum.Enum):
     # The rest of a datagram after too many failed candidates or frames in it (not searched).
     FLOOD = "flood"
 
-_STAT = {kind: kind.value for kind in BadKind}  # the ParserStats counter of each kind (no enum lookups per event)
+
+_STAT = {
+    kind: kind.value for kind in BadKind
+}  # the ParserStats counter of each kind (no enum lookups per event)
 
 #: Kinds of verifier rejections (the frame itself was intact).
-REJECTED_KINDS = frozenset({BadKind.UNSIGNED, BadKind.BAD_SIGNATURE, BadKind.REPLAY, BadKind.FUTURE})
+REJECTED_KINDS = frozenset(
+    {BadKind.UNSIGNED, BadKind.BAD_SIGNATURE, BadKind.REPLAY, BadKind.FUTURE}
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,7 +146,9 @@ class ParserStats:
 
     @property
     def bad_frames(self) -> int:
-        return self.crc + self.unknown_id + self.bad_flags + self.truncated + self.decode + self.flood
+        return (
+            self.crc + self.unknown_id + self.bad_flags + self.truncated + self.decode + self.flood
+        )
 
     @property
     def rejected(self) -> int:
@@ -233,7 +240,11 @@ class FrameParser:
         if bucket is not None and bucket.tokens < 1.0:
             refusals = 1
             self.stats.source_spent += 1
-        self._rejects_left, self._frames_left, self._refused_left = self.max_rejects, self.max_frames, refusals
+        self._rejects_left, self._frames_left, self._refused_left = (
+            self.max_rejects,
+            self.max_frames,
+            refusals,
+        )
         events = self._scan()
         events.extend(self.flush())
         if bucket is not None:
@@ -295,7 +306,9 @@ class FrameParser:
             if buf[0] not in (MAGIC_V2, MAGIC_V1):
                 i2, i1 = buf.find(MAGIC_V2), buf.find(MAGIC_V1)
                 cut = min(i for i in (i2, i1, len(buf)) if i >= 0)
-                events.append(BadFrame(BadKind.GARBAGE, cut, self._offset, "bytes before a start marker"))
+                events.append(
+                    BadFrame(BadKind.GARBAGE, cut, self._offset, "bytes before a start marker")
+                )
                 self.stats.garbage += 1
                 self._discard(cut)
                 continue
@@ -322,7 +335,11 @@ class FrameParser:
             if length > _MAX_LEN[msgid]:
                 # Longer than the message can be: a false start marker (checked before the CRC,
                 # so a chance CRC match inside garbage cannot swallow the frames behind it).
-                self._reject(BadKind.DECODE, f"message id {msgid}: {length} bytes > {_MAX_LEN[msgid]}", events)
+                self._reject(
+                    BadKind.DECODE,
+                    f"message id {msgid}: {length} bytes > {_MAX_LEN[msgid]}",
+                    events,
+                )
                 continue
             if len(buf) < total:
                 break
@@ -338,8 +355,16 @@ class FrameParser:
                 verdict = self.verifier.check(raw, sysid, compid, msgid, signed)
                 if not verdict.accepted:
                     kind = BadKind(verdict.value)
-                    events.append(BadFrame(kind, total, self._offset, f"message id {msgid} from {sysid}/{compid}",
-                                           sysid, msgid))
+                    events.append(
+                        BadFrame(
+                            kind,
+                            total,
+                            self._offset,
+                            f"message id {msgid} from {sysid}/{compid}",
+                            sysid,
+                            msgid,
+                        )
+                    )
                     setattr(self.stats, kind.value, getattr(self.stats, kind.value) + 1)
                     self._discard(total)
                     self._refused_left -= 1
@@ -385,8 +410,14 @@ class Encoder:
         even for many frames within one tick, or if the clock steps back.
     """
 
-    def __init__(self, system_id: int, component_id: int, signing_key: bytes | None = None,
-                 link_id: int = 0, clock=None) -> None:
+    def __init__(
+        self,
+        system_id: int,
+        component_id: int,
+        signing_key: bytes | None = None,
+        link_id: int = 0,
+        clock=None,
+    ) -> None:
         self._mav = mav.MAVLink(None, system_id, component_id)
         self.system_id = system_id
         self.component_id = component_id
@@ -415,7 +446,9 @@ class Encoder:
     def max_frame_len(self, msgid: int) -> int:
         """Bytes of a frame of message ``msgid`` at most (MAVLink 2 trims trailing zero bytes of
         the payload, so the frame may be shorter): a budget check that costs no encoding."""
-        return HEADER_V2 + _MAX_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
+        return (
+            HEADER_V2 + _MAX_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
+        )
 
     def encode(self, message, key: bytes | None = None) -> bytes:
         """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``).

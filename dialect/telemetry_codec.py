@@ -104,7 +104,9 @@ def steps_for_sigma(sigmas: Sequence[float], fraction: float = 0.25) -> tuple[in
 def check_steps(mults: Sequence[int]) -> tuple[int, ...]:
     """``mults`` validated (0 read as 1, the full resolution of an old link plan)."""
     if len(mults) != len(SAMPLE_FIELDS):
-        raise DialectRangeError("step_mult", tuple(mults), f"exactly {len(SAMPLE_FIELDS)} multiples")
+        raise DialectRangeError(
+            "step_mult", tuple(mults), f"exactly {len(SAMPLE_FIELDS)} multiples"
+        )
     out = tuple(int(m) or 1 for m in mults)
     for i, m in enumerate(out):
         if not 1 <= m <= 255 or (i == HEADING and HEADING_COUNTS % m):
@@ -150,7 +152,9 @@ def quantize(values: Sequence[float], valid: int, mults: Sequence[int]) -> tuple
         if i == HEADING:
             q %= hi + 1
         elif not lo <= q <= hi:
-            raise DialectRangeError(name, v, f"[{lo * step:.6g}, {hi * step:.6g}] in steps of {step:.6g}")
+            raise DialectRangeError(
+                name, v, f"[{lo * step:.6g}, {hi * step:.6g}] in steps of {step:.6g}"
+            )
         counts.append(q)
     return tuple(counts)
 
@@ -182,8 +186,10 @@ def predict(prev: Sequence[int], dt_ms: int, mults: Sequence[int]) -> list[int]:
     p[0] = prev[0] + _rdiv(prev[2] * mults[2] * dt_ms, 1000 * mults[0])
     p[1] = prev[1] + _rdiv(prev[3] * mults[3] * dt_ms, 1000 * mults[1])
     modulus = HEADING_COUNTS // mults[HEADING]
-    p[HEADING] = (prev[HEADING] + _rdiv(prev[7] * mults[7] * dt_ms * _YAW_CDEG_NUM,
-                                        _YAW_CDEG_DEN * mults[HEADING])) % modulus
+    p[HEADING] = (
+        prev[HEADING]
+        + _rdiv(prev[7] * mults[7] * dt_ms * _YAW_CDEG_NUM, _YAW_CDEG_DEN * mults[HEADING])
+    ) % modulus
     return p
 
 
@@ -247,8 +253,14 @@ def _residual(i: int, q: int, pred: int, mults: Sequence[int]) -> int:
     return d
 
 
-def pack(status: Status, times_ms: Sequence[int], counts: Sequence[Sequence[int]], valids: Sequence[int],
-         mults: Sequence[int], coarse: bool) -> bytes:
+def pack(
+    status: Status,
+    times_ms: Sequence[int],
+    counts: Sequence[Sequence[int]],
+    valids: Sequence[int],
+    mults: Sequence[int],
+    coarse: bool,
+) -> bytes:
     """Packed data of a telemetry frame (without trailing zero padding).
 
     ``counts`` come from :func:`quantize` at ``mults`` (``FULL_STEPS`` unless ``coarse``).
@@ -293,10 +305,15 @@ def pack(status: Status, times_ms: Sequence[int], counts: Sequence[Sequence[int]
         dts: list[int] = []
         cols: list[list[int]] = [[] for _ in SAMPLE_FIELDS]
         for k in range(1, n):
-            dt = serial_delta(times_ms[k], times_ms[k - 1], UINT32_RANGE)  # over the wrap: a step on
+            dt = serial_delta(
+                times_ms[k], times_ms[k - 1], UINT32_RANGE
+            )  # over the wrap: a step on
             if dt < 0:
-                raise DialectRangeError(f"samples[{k}].time_boot_ms", times_ms[k],
-                                        f">= {times_ms[k - 1]} (the sample before it)")
+                raise DialectRangeError(
+                    f"samples[{k}].time_boot_ms",
+                    times_ms[k],
+                    f">= {times_ms[k - 1]} (the sample before it)",
+                )
             dts.append(dt)
             pred = predict(prev, dt, mults)
             for i in range(len(SAMPLE_FIELDS)):
@@ -326,13 +343,17 @@ def pack(status: Status, times_ms: Sequence[int], counts: Sequence[Sequence[int]
                     pos[i] += 1
     data = w.to_bytes()
     if len(data) > TELEMETRY_DATA_BYTES:
-        raise BatchOverflowError("samples", f"{n} samples packing to {len(data)} bytes",
-                                 f"at most {TELEMETRY_DATA_BYTES} bytes per frame")
+        raise BatchOverflowError(
+            "samples",
+            f"{n} samples packing to {len(data)} bytes",
+            f"at most {TELEMETRY_DATA_BYTES} bytes per frame",
+        )
     return data
 
 
-def unpack(time0_ms: int, data: bytes, steps: Sequence[int]
-           ) -> tuple[Status, bool, list[int], list[tuple[int, ...]], list[int]]:
+def unpack(
+    time0_ms: int, data: bytes, steps: Sequence[int]
+) -> tuple[Status, bool, list[int], list[tuple[int, ...]], list[int]]:
     """Status, coarse flag, times, counts and validity bytes of a packed frame.
 
     ``steps`` are the multiples the link plan gave the vessel; a frame that says it is not
@@ -372,7 +393,9 @@ def unpack(time0_ms: int, data: bytes, steps: Sequence[int]
             else:
                 q = _unzigzag(get_rice(r, first_k(i, mults[i])))
             if not bounds[i][0] <= q <= bounds[i][1]:
-                raise DialectDecodeError(name, f"{SAMPLE_FIELDS[i].name} count {q} outside {bounds[i]}")
+                raise DialectDecodeError(
+                    name, f"{SAMPLE_FIELDS[i].name} count {q} outside {bounds[i]}"
+                )
         first_counts.append(q)
     times, counts, valids = [time0_ms], [tuple(first_counts)], [valid0]
     if n > 1:
@@ -394,7 +417,9 @@ def unpack(time0_ms: int, data: bytes, steps: Sequence[int]
                     if i == HEADING:
                         q %= hi + 1
                     elif not lo <= q <= hi:
-                        raise DialectDecodeError(name, f"{SAMPLE_FIELDS[i].name} count {q} outside [{lo}, {hi}]")
+                        raise DialectDecodeError(
+                            name, f"{SAMPLE_FIELDS[i].name} count {q} outside [{lo}, {hi}]"
+                        )
                     pred[i] = q
             prev = pred
             times.append(t)
@@ -403,8 +428,9 @@ def unpack(time0_ms: int, data: bytes, steps: Sequence[int]
     return status, bool(coarse), times, counts, valids
 
 
-def residual_entropy_bits(times_ms: Sequence[int], counts: Sequence[Sequence[int]], mults: Sequence[int]
-                          ) -> float:
+def residual_entropy_bits(
+    times_ms: Sequence[int], counts: Sequence[Sequence[int]], mults: Sequence[int]
+) -> float:
     """Empirical entropy (bits per sample) of the quantised residuals of a run of samples.
 
     Each field's residuals against :func:`predict` (and the time steps' changes) are counted
@@ -430,5 +456,18 @@ def residual_entropy_bits(times_ms: Sequence[int], counts: Sequence[Sequence[int
     return total
 
 
-__all__ = ["FULL_STEPS", "HEADING_MULTS", "Status", "TELEMETRY_DATA_BYTES", "check_steps", "dequantize",
-           "field_width", "pack", "predict", "quantize", "residual_entropy_bits", "steps_for_sigma", "unpack"]
+__all__ = [
+    "FULL_STEPS",
+    "HEADING_MULTS",
+    "TELEMETRY_DATA_BYTES",
+    "Status",
+    "check_steps",
+    "dequantize",
+    "field_width",
+    "pack",
+    "predict",
+    "quantize",
+    "residual_entropy_bits",
+    "steps_for_sigma",
+    "unpack",
+]

@@ -55,8 +55,12 @@ class BootTimes(NamedTuple):
     rebooted: bool  # the clock went back (the vessel restarted): the times count from its new boot
 
 
-def unwrap_boot_ms(raw_ms: Sequence[int], last_ms: int, window_ms: int = BOOT_WRAP_WINDOW_MS,
-                   back_ms: int = BOOT_BACK_MS) -> BootTimes:
+def unwrap_boot_ms(
+    raw_ms: Sequence[int],
+    last_ms: int,
+    window_ms: int = BOOT_WRAP_WINDOW_MS,
+    back_ms: int = BOOT_BACK_MS,
+) -> BootTimes:
     """A vessel's ``time_boot_ms`` values, in order, on a clock that counts on past 2**32 ms.
 
     Parameters

@@ -65,9 +65,20 @@ BAD_SLOT, REPEATED_SLOT, BAD_DT = -1, -2, -3
 # against estimator.measurement at import.
 _LOST, _INVALID, _NONFINITE, _NO_HEADING, _GATE = 1, 2, 3, 4, 5
 _IAX, _IAY, _IHDG = 2, 5, 6  # body accelerations and heading in the measurement
-if ((_LOST, _INVALID, _NONFINITE, _NO_HEADING, _GATE) != (LOST, INVALID, NONFINITE, NO_HEADING, GATE)
-        or [COMPONENTS[m] for m in (_IAX, _IAY, _IHDG)] != ["ax_body_mps2", "ay_body_mps2", "heading_rad"]):
-    raise RuntimeError("estimator._kernel: reason codes or component positions differ from estimator.measurement")
+if (_LOST, _INVALID, _NONFINITE, _NO_HEADING, _GATE) != (
+    LOST,
+    INVALID,
+    NONFINITE,
+    NO_HEADING,
+    GATE,
+) or [COMPONENTS[m] for m in (_IAX, _IAY, _IHDG)] != [
+    "ax_body_mps2",
+    "ay_body_mps2",
+    "heading_rad",
+]:
+    raise RuntimeError(
+        "estimator._kernel: reason codes or component positions differ from estimator.measurement"
+    )
 _TWO_PI = 2.0 * math.pi
 # unique entries (i, j), i <= j, of a symmetric 3×3 block, and the entry index of any (i, j)
 _UNIQUE_I = np.array([0, 0, 0, 1, 1, 2])
@@ -77,13 +88,19 @@ _UI = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])
 
 def _jit(signature):
     """``numba.njit`` with the on-disk cache, compiled in memory when no cache dir is writable."""
+
     def decorate(fn):
         try:
             return numba.njit(signature, cache=True, error_model="numpy")(fn)
         except RuntimeError as exc:  # numba: "cannot cache function ...: no locator available"
-            warnings.warn(f"{exc}; compiling {fn.__name__} in memory (set NUMBA_CACHE_DIR to a "
-                          "writable directory to keep it across processes)", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"{exc}; compiling {fn.__name__} in memory (set NUMBA_CACHE_DIR to a "
+                "writable directory to keep it across processes)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             return numba.njit(signature, error_model="numpy")(fn)
+
     return decorate
 
 
@@ -103,31 +120,87 @@ def _array(dtype, ndim, readonly=False):
 _f8, _i8, _b1, _i1, _ip = types.float64, types.int64, types.boolean, types.int8, types.intp
 _SIGNATURE = _i8(
     # fleet storage, updated in place: x, P, t, active, init, masked, samples, stamp
-    _array(_f8, 3), _array(_f8, 3), _array(_f8, 1), _array(_b1, 1), _array(_b1, 1),
-    _array(_i8, 2), _array(_i8, 2), _array(_ip, 1),
+    _array(_f8, 3),
+    _array(_f8, 3),
+    _array(_f8, 1),
+    _array(_b1, 1),
+    _array(_b1, 1),
+    _array(_i8, 2),
+    _array(_i8, 2),
+    _array(_ip, 1),
     # batch: idx, t_s, z, valid, lost
-    _array(_ip, 1, True), _array(_f8, 1, True), _array(_f8, 2, True), _array(_b1, 2, True),
+    _array(_ip, 1, True),
+    _array(_f8, 1, True),
+    _array(_f8, 2, True),
+    _array(_b1, 2, True),
     _array(_b1, 1, True),
     # model: kind, series, terms, per_u, max_u, kmax, k, q, fq
-    _i8, _array(_f8, 2, True), _array(_i8, 1, True), _f8, _f8, _f8, _array(_f8, 1, True),
-    _array(_f8, 1, True), _array(_f8, 3, True),
+    _i8,
+    _array(_f8, 2, True),
+    _array(_i8, 1, True),
+    _f8,
+    _f8,
+    _f8,
+    _array(_f8, 1, True),
+    _array(_f8, 1, True),
+    _array(_f8, 3, True),
     # measurement: var, r_acc, max_hvar, gate; prior: init_var
-    _array(_f8, 1, True), _f8, _f8, _f8, _array(_f8, 1, True),
+    _array(_f8, 1, True),
+    _f8,
+    _f8,
+    _f8,
+    _array(_f8, 1, True),
     # ordered (slots may repeat)
     _b1,
     # outputs: accepted, late, mask, reason, left, x_out, var_out
-    _array(_b1, 1), _array(_b1, 1), _array(_b1, 2), _array(_i1, 2), _array(_b1, 1), _array(_f8, 2),
+    _array(_b1, 1),
+    _array(_b1, 1),
+    _array(_b1, 2),
+    _array(_i1, 2),
+    _array(_b1, 1),
+    _array(_f8, 2),
     _array(_f8, 2),
 )
 
 
 @_jit(_SIGNATURE)
-def fleet_step(x, P, t, active, init, masked, samples, stamp,
-               idx, t_s, z, valid, lost,
-               kind, series, terms, per_u, max_u, kmax, k, q, fq,
-               var, r_acc, max_hvar, gate, init_var,
-               ordered,
-               accepted, late, mask, reason, left, x_out, var_out):
+def fleet_step(
+    x,
+    P,
+    t,
+    active,
+    init,
+    masked,
+    samples,
+    stamp,
+    idx,
+    t_s,
+    z,
+    valid,
+    lost,
+    kind,
+    series,
+    terms,
+    per_u,
+    max_u,
+    kmax,
+    k,
+    q,
+    fq,
+    var,
+    r_acc,
+    max_hvar,
+    gate,
+    init_var,
+    ordered,
+    accepted,
+    late,
+    mask,
+    reason,
+    left,
+    x_out,
+    var_out,
+):
     """Predict and fuse B samples, one vessel after the other.
 
     Parameters
@@ -276,13 +349,35 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
         for a in range(3):
             # ---- F (row-major) and unique Q entries of axis a (models.*.entries)
             if given:
-                f = (fq[b, a, 0], fq[b, a, 1], fq[b, a, 2], fq[b, a, 3], fq[b, a, 4], fq[b, a, 5],
-                     fq[b, a, 6], fq[b, a, 7], fq[b, a, 8])
-                qu = (fq[b, a, 9], fq[b, a, 10], fq[b, a, 11], fq[b, a, 12], fq[b, a, 13], fq[b, a, 14])
+                f = (
+                    fq[b, a, 0],
+                    fq[b, a, 1],
+                    fq[b, a, 2],
+                    fq[b, a, 3],
+                    fq[b, a, 4],
+                    fq[b, a, 5],
+                    fq[b, a, 6],
+                    fq[b, a, 7],
+                    fq[b, a, 8],
+                )
+                qu = (
+                    fq[b, a, 9],
+                    fq[b, a, 10],
+                    fq[b, a, 11],
+                    fq[b, a, 12],
+                    fq[b, a, 13],
+                    fq[b, a, 14],
+                )
             elif kind == PAPER:  # [[1, T, 0], [0, 1, T], [0, -k, 0]], white-jerk Q
                 f = (1.0, dt, 0.0, 0.0, 1.0, dt, 0.0, -k[a], 0.0)
-                qu = (q[a] * dt**5.0 / 20.0, q[a] * dt**4.0 / 8.0, q[a] * dt**3.0 / 6.0,
-                      q[a] * dt**3.0 / 3.0, q[a] * (dt * dt) / 2.0, q[a] * dt)
+                qu = (
+                    q[a] * dt**5.0 / 20.0,
+                    q[a] * dt**4.0 / 8.0,
+                    q[a] * dt**3.0 / 6.0,
+                    q[a] * dt**3.0 / 3.0,
+                    q[a] * (dt * dt) / 2.0,
+                    q[a] * dt,
+                )
             else:  # drag: [[1, T, F02], [0, 1, F12], [0, 0, F22]]; entry e of axis a is
                 # Σ_m series[m, 3 e + a] T^m over m < terms(k_max T) + 5
                 nm = terms[min(int(math.ceil(kmax * dt * per_u)), terms.size - 1)] + 5
@@ -304,7 +399,9 @@ def fleet_step(x, P, t, active, init, masked, samples, stamp,
 
             # ---- predict x = F x, P = F P Fᵀ + Q (FleetFilter._predict_update)
             for c in range(3):
-                xa[c, a] = f[3 * c] * x[0, a, i] + f[3 * c + 1] * x[1, a, i] + f[3 * c + 2] * x[2, a, i]
+                xa[c, a] = (
+                    f[3 * c] * x[0, a, i] + f[3 * c + 1] * x[1, a, i] + f[3 * c + 2] * x[2, a, i]
+                )
             for c in range(3):  # row c of F P, then the entries (c, j), j >= c, of F P Fᵀ + Q
                 fp0 = f[3 * c] * P[0, a, i] + f[3 * c + 1] * P[1, a, i] + f[3 * c + 2] * P[2, a, i]
                 fp1 = f[3 * c] * P[1, a, i] + f[3 * c + 1] * P[3, a, i] + f[3 * c + 2] * P[4, a, i]

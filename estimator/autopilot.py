@@ -64,7 +64,7 @@ class AutopilotNoise:
         if not (math.isfinite(interval_s) and interval_s > 0):
             raise EstimatorConfigError(f"interval_s={interval_s!r} must be finite and > 0")
         phi = math.exp(-interval_s / self.corr_time_s)
-        return self.sigma_m ** 2 * (1.0 - phi * phi)
+        return self.sigma_m**2 * (1.0 - phi * phi)
 
     def white_equivalent_sigma_m(self, interval_s: float) -> float:
         """σ of the white noise whose reports ``interval_s`` s apart carry as much information as
@@ -77,10 +77,12 @@ class AutopilotNoise:
     @property
     def floor_variance_m2(self) -> float:
         """The autopilot's own error variance per axis, m², added to the published position variance."""
-        return self.sigma_m ** 2
+        return self.sigma_m**2
 
 
-def autopilot_config(base: EstimatorConfig, noise: AutopilotNoise, interval_s: float) -> EstimatorConfig:
+def autopilot_config(
+    base: EstimatorConfig, noise: AutopilotNoise, interval_s: float
+) -> EstimatorConfig:
     """``base`` with the position noise of reports ``interval_s`` s apart of an autopilot's estimate.
 
     Everything else (process model, velocity and heading noise, gate) is ``base``'s.

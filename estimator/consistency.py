@@ -15,7 +15,9 @@ from scipy.stats import chi2
 from estimator.kalman import wrap_angle
 
 
-def nees(x_true: np.ndarray, x_est: np.ndarray, P: np.ndarray, angular: tuple[int, ...] = (6,)) -> np.ndarray:
+def nees(
+    x_true: np.ndarray, x_est: np.ndarray, P: np.ndarray, angular: tuple[int, ...] = (6,)
+) -> np.ndarray:
     """Normalised estimation error squared.
 
     Parameters
@@ -37,7 +39,9 @@ def nees(x_true: np.ndarray, x_est: np.ndarray, P: np.ndarray, angular: tuple[in
     return np.einsum("...i,...i->...", e, sol)
 
 
-def nis(y: np.ndarray, S: np.ndarray, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def nis(
+    y: np.ndarray, S: np.ndarray, mask: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Normalised innovation squared over the valid components.
 
     Parameters

@@ -89,8 +89,14 @@ _CHUNK = 1024  # vessels per pass of the fleet step (keeps temporaries in L2)
 
 def _outputs(n: int, alloc=np.empty) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(accepted, late, mask, reason)`` arrays for ``n`` samples."""
-    return (alloc(n, dtype=bool), alloc(n, dtype=bool), alloc((n, 8), dtype=bool),
-            alloc((n, 8), dtype=np.int8))
+    return (
+        alloc(n, dtype=bool),
+        alloc(n, dtype=bool),
+        alloc((n, 8), dtype=bool),
+        alloc((n, 8), dtype=np.int8),
+    )
+
+
 _NO_FQ = np.zeros((0, 3, 15))  # the compiled kernel evaluates the model itself
 _NO_OUT = np.zeros((0, 9))  # no per-sample posteriors wanted
 
@@ -178,8 +184,9 @@ class FleetFilter:
         The backend in use, ``"numba"`` or ``"numpy"``.
     """
 
-    def __init__(self, config: EstimatorConfig | None = None, capacity: int = 16,
-                 backend: str | None = None) -> None:
+    def __init__(
+        self, config: EstimatorConfig | None = None, capacity: int = 16, backend: str | None = None
+    ) -> None:
         self.config = config or EstimatorConfig()
         self.model = make_model(self.config.model)
         self.gate_threshold = self.config.gate_threshold
@@ -208,10 +215,12 @@ class FleetFilter:
         if need <= cap:
             return
         new = max(need, 2 * cap)
+
         def pad(a, axis):
             shape = list(a.shape)
             shape[axis] = new - cap
             return np.concatenate([a, np.zeros(shape, dtype=a.dtype)], axis=axis)
+
         self._x = pad(self._x, 2)
         self._P = pad(self._P, 2)
         self._t = pad(self._t, 0)
@@ -221,7 +230,9 @@ class FleetFilter:
         self._samples = pad(self._samples, 0)
         self._stamp = pad(self._stamp, 0)
 
-    def add(self, x0: np.ndarray | None = None, P0: np.ndarray | None = None, t0_s: float | None = None) -> int:
+    def add(
+        self, x0: np.ndarray | None = None, P0: np.ndarray | None = None, t0_s: float | None = None
+    ) -> int:
         """Add a vessel; return its slot index.
 
         Without ``x0`` the vessel initialises from its first sample with a valid
@@ -239,14 +250,18 @@ class FleetFilter:
         self._samples[i] = 0
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(9)
-            P0 = np.diag(np.asarray(self.config.init.sigma) ** 2) if P0 is None else np.asarray(P0, float)
+            P0 = (
+                np.diag(np.asarray(self.config.init.sigma) ** 2)
+                if P0 is None
+                else np.asarray(P0, float)
+            )
             if P0.shape != (9, 9):
                 raise EstimatorShapeError(f"P0 has shape {P0.shape}, expected (9, 9)")
             blockmask = np.kron(np.eye(3), np.ones((3, 3))).astype(bool)
             if np.any(P0[~blockmask] != 0.0):
                 raise EstimatorShapeError("P0 must be block-diagonal over the (x, y, yaw) axes")
             for a in range(3):
-                self._x[:, a, i] = x0[3 * a:3 * a + 3]
+                self._x[:, a, i] = x0[3 * a : 3 * a + 3]
                 for n, (r, c) in enumerate(_UNIQUE):
                     self._P[n, a, i] = P0[3 * a + r, 3 * a + c]
             self._t[i] = 0.0 if t0_s is None else float(t0_s)
@@ -271,7 +286,9 @@ class FleetFilter:
     def _check(self, idx: np.ndarray) -> None:
         if idx.ndim != 1:
             raise EstimatorShapeError(f"indices has shape {idx.shape}, expected (B,)")
-        if idx.size and (idx.min() < 0 or idx.max() >= self._t.size or not np.all(self._active[idx])):
+        if idx.size and (
+            idx.min() < 0 or idx.max() >= self._t.size or not np.all(self._active[idx])
+        ):
             bad = [int(i) for i in idx if not (0 <= i < self._t.size and self._active[i])]
             raise EstimatorVesselError(f"indices {bad[:5]} are not active vessel slots")
 
@@ -339,7 +356,12 @@ class FleetFilter:
         # Contiguous ascending slots (the GCS steps its whole fleet) are distinct by
         # construction and are read and written through slices instead of gathers.
         contiguous = B > 0 and (B == 1 or bool(np.all(idx[1:] - idx[:-1] == 1)))
-        if contiguous and 0 <= idx[0] and idx[-1] < self._t.size and self._active[idx[0]:idx[-1] + 1].all():
+        if (
+            contiguous
+            and idx[0] >= 0
+            and idx[-1] < self._t.size
+            and self._active[idx[0] : idx[-1] + 1].all()
+        ):
             pass
         else:
             contiguous = False
@@ -364,7 +386,15 @@ class FleetFilter:
             c = slice(lo, hi)
             self._step_chunk(
                 slice(int(idx[lo]), int(idx[hi - 1]) + 1) if contiguous else idx[c],
-                idx[c], t_s[c], zT[:, c], vT[:, c], lost[c], accepted[c], late[c], mask[:, c], reason[:, c],
+                idx[c],
+                t_s[c],
+                zT[:, c],
+                vT[:, c],
+                lost[c],
+                accepted[c],
+                late[c],
+                mask[:, c],
+                reason[:, c],
             )
         return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
 
@@ -416,15 +446,28 @@ class FleetFilter:
             occurrence = np.empty(B, dtype=np.intp)
             occurrence[order] = np.arange(B) - np.repeat(starts, np.diff(np.r_[starts, B]))
             for k in range(int(occurrence.max(initial=-1)) + 1):
-                self._step_into(np.flatnonzero(occurrence == k), idx, t_s, z, valid, lost, outs, x_out, var_out)
+                self._step_into(
+                    np.flatnonzero(occurrence == k), idx, t_s, z, valid, lost, outs, x_out, var_out
+                )
         else:
             # the kernel writes every output of every sample it is given (NaN posteriors for
             # those it does not fuse): the first pass fills the result arrays directly
             outs = _outputs(B)
             x_out, var_out, was_left = np.empty((B, 9)), np.empty((B, 9)), np.empty(B, dtype=bool)
             idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
-            flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, *outs, was_left, ordered=True,
-                                     x_out=x_out, var_out=var_out)
+            flags = self._run_kernel(
+                idx,
+                t_s,
+                z,
+                valid,
+                lost,
+                _NO_FQ,
+                *outs,
+                was_left,
+                ordered=True,
+                x_out=x_out,
+                var_out=var_out,
+            )
             if flags < 0:
                 self._raise_kernel_error(flags, idx, t_s)
             pending = np.arange(B)  # samples the last kernel pass was given
@@ -439,15 +482,31 @@ class FleetFilter:
                 if not pending.size:
                     break
                 part = _outputs(pending.size)
-                xo, vo, was_left = np.empty((pending.size, 9)), np.empty((pending.size, 9)), np.empty(
-                    pending.size, dtype=bool)
-                flags = self._run_kernel(idx[pending], t_s[pending], z[pending], valid[pending], lost[pending],
-                                         _NO_FQ, *part, was_left, ordered=True, x_out=xo, var_out=vo)
+                xo, vo, was_left = (
+                    np.empty((pending.size, 9)),
+                    np.empty((pending.size, 9)),
+                    np.empty(pending.size, dtype=bool),
+                )
+                flags = self._run_kernel(
+                    idx[pending],
+                    t_s[pending],
+                    z[pending],
+                    valid[pending],
+                    lost[pending],
+                    _NO_FQ,
+                    *part,
+                    was_left,
+                    ordered=True,
+                    x_out=xo,
+                    var_out=vo,
+                )
                 for full, p in zip(outs, part):
                     full[pending] = p
                 x_out[pending], var_out[pending] = xo, vo
         accepted, late, mask, reason = outs
-        return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason, x=x_out, var=var_out)
+        return FleetStepResult(
+            accepted=accepted, late=late, mask=mask, reason=reason, x=x_out, var=var_out
+        )
 
     def _step_into(self, sel, idx, t_s, z, valid, lost, outs, x_out, var_out) -> None:
         """:meth:`step` on the samples ``sel`` (distinct vessels), written into ``outs``."""
@@ -468,20 +527,70 @@ class FleetFilter:
         else:  # the paper model: closed-form entries, no series
             series = (kern.PAPER, np.zeros((1, 27)), np.zeros(1, dtype=np.int64), 0.0, np.inf, 0.0)
         r_acc = max(s * s for s in cfg.noise.accel_sigma_mps2)  # the isotropic bound
-        noise = (sensor_variances(cfg.noise), r_acc, cfg.max_heading_sigma_rad ** 2,
-                 np.asarray(cfg.init.sigma, dtype=float) ** 2)
+        noise = (
+            sensor_variances(cfg.noise),
+            r_acc,
+            cfg.max_heading_sigma_rad**2,
+            np.asarray(cfg.init.sigma, dtype=float) ** 2,
+        )
         return series + (model.k, model.q), noise
 
-    def _run_kernel(self, idx, t_s, z, valid, lost, fq, accepted, late, mask, reason, left,
-                    ordered=False, x_out=_NO_OUT, var_out=_NO_OUT) -> int:
-        (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar, init_var) = self._kernel_args
+    def _run_kernel(
+        self,
+        idx,
+        t_s,
+        z,
+        valid,
+        lost,
+        fq,
+        accepted,
+        late,
+        mask,
+        reason,
+        left,
+        ordered=False,
+        x_out=_NO_OUT,
+        var_out=_NO_OUT,
+    ) -> int:
+        (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar, init_var) = (
+            self._kernel_args
+        )
         return self._kernel.fleet_step(
-            self._x, self._P, self._t, self._active, self._init, self._masked, self._samples, self._stamp,
-            idx, t_s, z, valid, lost,
-            kind, series, terms, per_u, max_u, kmax, k, q, fq,
-            var, r_acc, max_hvar, self.gate_threshold, init_var,
+            self._x,
+            self._P,
+            self._t,
+            self._active,
+            self._init,
+            self._masked,
+            self._samples,
+            self._stamp,
+            idx,
+            t_s,
+            z,
+            valid,
+            lost,
+            kind,
+            series,
+            terms,
+            per_u,
+            max_u,
+            kmax,
+            k,
+            q,
+            fq,
+            var,
+            r_acc,
+            max_hvar,
+            self.gate_threshold,
+            init_var,
             ordered,
-            accepted, late, mask, reason, left, x_out, var_out,
+            accepted,
+            late,
+            mask,
+            reason,
+            left,
+            x_out,
+            var_out,
         )
 
     def _step_compiled(self, idx, t_s, z, valid, lost) -> FleetStepResult:
@@ -489,11 +598,15 @@ class FleetFilter:
         idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
         accepted, late, mask, reason = _outputs(idx.size)
         left = np.empty(idx.size, dtype=bool)
-        flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason, left)
+        flags = self._run_kernel(
+            idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason, left
+        )
         if flags < 0:
             self._raise_kernel_error(flags, idx, t_s)
         if flags & self._kernel.HAS_DEFERRED:
-            self._step_deferred(np.flatnonzero(left), idx, t_s, z, valid, lost, accepted, late, mask, reason)
+            self._step_deferred(
+                np.flatnonzero(left), idx, t_s, z, valid, lost, accepted, late, mask, reason
+            )
         return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason)
 
     def _step_deferred(self, sel, idx, t_s, z, valid, lost, accepted, late, mask, reason) -> None:
@@ -503,7 +616,16 @@ class FleetFilter:
         fq = np.concatenate([F.reshape(9, 3, -1), Q[_UNIQUE_ROWS, _UNIQUE_COLS]])  # (15, axis, n)
         fq = np.ascontiguousarray(fq.transpose(2, 1, 0))
         out = _outputs(sel.size)
-        self._run_kernel(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel], fq, *out, np.empty(sel.size, dtype=bool))
+        self._run_kernel(
+            idx[sel],
+            t_s[sel],
+            z[sel],
+            valid[sel],
+            lost[sel],
+            fq,
+            *out,
+            np.empty(sel.size, dtype=bool),
+        )
         for full, part in zip((accepted, late, mask, reason), out):
             full[sel] = part
 

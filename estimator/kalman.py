@@ -30,12 +30,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from dialect.angles import wrap_angle
 from scipy.linalg.lapack import dposv as _dposv
 
+from dialect.angles import wrap_angle
 from estimator.errors import EstimatorConfigError, EstimatorShapeError
-
 
 _EYES: dict[int, np.ndarray] = {}
 
@@ -76,7 +74,9 @@ class UpdateInfo:
     dof: int
 
 
-def predict(x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def predict(
+    x: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Propagate state and covariance: ``x ← F x``, ``P ← F P Fᵀ + Q``.
 
     Parameters
@@ -191,7 +191,11 @@ def update(
             # vanish.
             mf = mask.astype(float)
             PHT = PHT * mf
-            S = (mf[:, None] * (PHT[:m] if select else H.dot(PHT))) + R * np.outer(mf, mf) + np.diag(1.0 - mf)
+            S = (
+                (mf[:, None] * (PHT[:m] if select else H.dot(PHT)))
+                + R * np.outer(mf, mf)
+                + np.diag(1.0 - mf)
+            )
         # One Cholesky solve gives both Kᵀ = S⁻¹ (P Hᵀ)ᵀ and S⁻¹ y (for the NIS).
         rhs = np.empty((n + 1, m))
         rhs[:n] = PHT

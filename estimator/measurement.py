@@ -43,10 +43,27 @@ from estimator.kalman import wrap_angle
 
 #: Names of the eight measurement components, in order.
 COMPONENTS: tuple[str, ...] = (
-    "x_m", "vx_mps", "ax_body_mps2", "y_m", "vy_mps", "ay_body_mps2", "heading_rad", "yaw_rate_radps",
+    "x_m",
+    "vx_mps",
+    "ax_body_mps2",
+    "y_m",
+    "vy_mps",
+    "ay_body_mps2",
+    "heading_rad",
+    "yaw_rate_radps",
 )
 #: Names of the nine state entries, in order.
-STATE: tuple[str, ...] = ("x_m", "vx_mps", "ax_mps2", "y_m", "vy_mps", "ay_mps2", "heading_rad", "yaw_rate_radps", "yaw_acc_radps2")
+STATE: tuple[str, ...] = (
+    "x_m",
+    "vx_mps",
+    "ax_mps2",
+    "y_m",
+    "vy_mps",
+    "ay_mps2",
+    "heading_rad",
+    "yaw_rate_radps",
+    "yaw_acc_radps2",
+)
 
 OK, LOST, INVALID, NONFINITE, NO_HEADING, GATE = range(6)
 #: Names of the per-component masking reasons, indexed by reason code - 1.
@@ -92,7 +109,9 @@ class Measurement:
     def __post_init__(self) -> None:
         z = np.array(self.z, dtype=float).reshape(-1)
         if z.shape != (8,):
-            raise EstimatorShapeError(f"z has {z.size} values, expected 8 ({', '.join(COMPONENTS)})")
+            raise EstimatorShapeError(
+                f"z has {z.size} values, expected 8 ({', '.join(COMPONENTS)})"
+            )
         v = _as_valid(self.valid).copy()
         z.setflags(write=False)
         v.setflags(write=False)
@@ -102,7 +121,7 @@ class Measurement:
         object.__setattr__(self, "lost", bool(self.lost))
 
     @classmethod
-    def lost_frame(cls, t_s: float) -> "Measurement":
+    def lost_frame(cls, t_s: float) -> Measurement:
         """A sample whose frame was lost: all components masked with reason ``lost``."""
         return cls(t_s, np.full(8, np.nan), np.zeros(8, dtype=bool), lost=True)
 
@@ -148,14 +167,26 @@ def _variances(noise: NoiseConfig) -> np.ndarray:
 def sensor_variances(noise: NoiseConfig) -> np.ndarray:
     """Variances of the eight components with body accelerations, (8,)."""
     s_ax, s_ay = noise.accel_sigma_mps2
-    return np.array([
-        noise.position_sigma_m, noise.velocity_sigma_mps, s_ax,
-        noise.position_sigma_m, noise.velocity_sigma_mps, s_ay,
-        noise.heading_sigma_rad, noise.yaw_rate_sigma_radps,
-    ]) ** 2
+    return (
+        np.array(
+            [
+                noise.position_sigma_m,
+                noise.velocity_sigma_mps,
+                s_ax,
+                noise.position_sigma_m,
+                noise.velocity_sigma_mps,
+                s_ay,
+                noise.heading_sigma_rad,
+                noise.yaw_rate_sigma_radps,
+            ]
+        )
+        ** 2
+    )
 
 
-def _precheck(zT: np.ndarray, validT: np.ndarray, lost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _precheck(
+    zT: np.ndarray, validT: np.ndarray, lost: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-component usability before gating, (8, B) bool, and the finite flags."""
     finite = np.isfinite(zT)
     ok = validT & finite
@@ -246,7 +277,7 @@ def prepare(
 
     y_h = wrap_angle(z[_IHDG] - hx[_IHDG])
     heading_ok = ok[_IHDG] & (y_h * y_h <= gate_threshold * (pdiag[_IHDG] + var[_IHDG]))
-    pred_ok = pdiag[_IHDG] <= config.max_heading_sigma_rad ** 2
+    pred_ok = pdiag[_IHDG] <= config.max_heading_sigma_rad**2
     if heading_ok.all():
         heading, hvar = z[_IHDG], var[_IHDG]
         no_h = None
@@ -282,7 +313,12 @@ def prepare(
 
 
 def initial_state(
-    zT: np.ndarray, validT: np.ndarray, lost: np.ndarray, config: EstimatorConfig, *, isotropic: bool
+    zT: np.ndarray,
+    validT: np.ndarray,
+    lost: np.ndarray,
+    config: EstimatorConfig,
+    *,
+    isotropic: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State and variances from first samples, for vessels without a prior.
 
@@ -309,7 +345,9 @@ def initial_state(
     used[_IAX] &= used[_IHDG]
     used[_IAY] &= used[_IHDG]
     zz = np.where(used, zT, 0.0)
-    aE, aN, rx, ry, _ = _rotate(zz[_IAX], zz[_IAY], zz[_IHDG], np.full(B, var[_IHDG]), config.noise, isotropic)
+    aE, aN, rx, ry, _ = _rotate(
+        zz[_IAX], zz[_IAY], zz[_IHDG], np.full(B, var[_IHDG]), config.noise, isotropic
+    )
     zz[_IAX] = aE
     zz[_IAY] = aN
     zz[_IHDG] = wrap_angle(zz[_IHDG])

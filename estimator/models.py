@@ -143,7 +143,9 @@ class _BlockModel:
     name = "base"
     pattern: Pattern = ((2, 2, 2), (2, 2, 2), (2, 2, 2))
 
-    def __init__(self, drag_per_s: tuple[float, float, float], jerk_psd: tuple[float, float, float]):
+    def __init__(
+        self, drag_per_s: tuple[float, float, float], jerk_psd: tuple[float, float, float]
+    ):
         self.k = np.asarray(drag_per_s, dtype=float).reshape(3)
         self.q = np.asarray(jerk_psd, dtype=float).reshape(3)
         if np.any(self.k < 0) or np.any(self.q <= 0):
@@ -157,7 +159,9 @@ class _BlockModel:
         if dt.ndim != 1:
             raise EstimatorShapeError(f"dt has shape {dt.shape}, expected (B,)")
         if dt.size and not (dt.min() >= 0.0 and np.isfinite(dt.max())):
-            raise EstimatorConfigError(f"dt={dt[~(np.isfinite(dt) & (dt >= 0))][:3]} must be finite and >= 0")
+            raise EstimatorConfigError(
+                f"dt={dt[~(np.isfinite(dt) & (dt >= 0))][:3]} must be finite and >= 0"
+            )
         return dt
 
     def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
@@ -194,8 +198,12 @@ class _BlockModel:
         T = dt[None, :]
         q = self.q[:, None]
         return {
-            (0, 0): q * T**5 / 20.0, (0, 1): q * T**4 / 8.0, (0, 2): q * T**3 / 6.0,
-            (1, 1): q * T**3 / 3.0, (1, 2): q * T**2 / 2.0, (2, 2): q * T,
+            (0, 0): q * T**5 / 20.0,
+            (0, 1): q * T**4 / 8.0,
+            (0, 2): q * T**3 / 6.0,
+            (1, 1): q * T**3 / 3.0,
+            (1, 2): q * T**2 / 2.0,
+            (2, 2): q * T,
         }
 
 
@@ -213,7 +221,9 @@ class DragModel(_BlockModel):
     name = "drag"
     pattern: Pattern = ((1, 2, 2), (0, 1, 2), (0, 0, 2))
 
-    def __init__(self, drag_per_s: tuple[float, float, float], jerk_psd: tuple[float, float, float]):
+    def __init__(
+        self, drag_per_s: tuple[float, float, float], jerk_psd: tuple[float, float, float]
+    ):
         super().__init__(drag_per_s, jerk_psd)
         # Series in T (not in u = kT) so that one Vandermonde matrix of dt serves all three
         # axes: column (entry, axis) holds coef_en (-k_axis)^n times q for the Q entries.
@@ -223,7 +233,9 @@ class DragModel(_BlockModel):
         for e in range(9):
             scale = 1.0 if e < 3 else self.q[None, :]
             cols.append(_COEF[:, e : e + 1] * negk * scale)
-        self._At = np.ascontiguousarray(np.concatenate(cols, axis=1).T)  # (27, N_TERMS), row = entry*3 + axis
+        self._At = np.ascontiguousarray(
+            np.concatenate(cols, axis=1).T
+        )  # (27, N_TERMS), row = entry*3 + axis
         self._base_power9 = np.array([2, 1, 0, 5, 4, 3, 3, 2, 1])
         # terms needed for relative truncation error < 1e-17 at a given max u (series of e^{-2u})
         us = np.linspace(0.0, _SERIES_MAX_U, 201)
@@ -246,10 +258,15 @@ class DragModel(_BlockModel):
         coef = np.zeros((_N_TERMS + 5, 27))
         for e in range(9):
             p = int(self._base_power9[e])
-            coef[p:p + _N_TERMS, 3 * e:3 * e + 3] = self._At[3 * e:3 * e + 3].T
+            coef[p : p + _N_TERMS, 3 * e : 3 * e + 3] = self._At[3 * e : 3 * e + 3].T
         terms = self._terms_n.astype(np.int64)
-        return SeriesTables(coef=coef, terms=terms, per_u=(terms.size - 1) / _SERIES_MAX_U,
-                            max_u=_SERIES_MAX_U, kmax=self._kmax)
+        return SeriesTables(
+            coef=coef,
+            terms=terms,
+            per_u=(terms.size - 1) / _SERIES_MAX_U,
+            max_u=_SERIES_MAX_U,
+            kmax=self._kmax,
+        )
 
     def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
         """Non-constant entries of the F and Q blocks, each a (3, B) array (axis, b).
@@ -279,7 +296,7 @@ class DragModel(_BlockModel):
             A = np.zeros((27, nt + 5))
             for e in range(9):
                 p = int(self._base_power9[e])
-                A[3 * e:3 * e + 3, p:p + nt] = self._At[3 * e:3 * e + 3, :nt]
+                A[3 * e : 3 * e + 3, p : p + nt] = self._At[3 * e : 3 * e + 3, :nt]
             A = self._shifted[nt] = A
         nv = nt + 5
         Vt = np.empty((nv, B))  # powers of T, row n = T**n, filled by doubling
@@ -288,7 +305,7 @@ class DragModel(_BlockModel):
         have = 2
         while have < nv:
             take = min(have - 1, nv - have)
-            np.multiply(Vt[1:take + 1], Vt[have - 1], out=Vt[have:have + take])
+            np.multiply(Vt[1 : take + 1], Vt[have - 1], out=Vt[have : have + take])
             have += take
         S = (A @ Vt).reshape(9, 3, B)
         Fe = {(0, 1): np.broadcast_to(dt, (3, B)), (0, 2): S[0], (1, 2): S[1], (2, 2): S[2]}

@@ -19,7 +19,9 @@ from estimator.errors import EstimatorShapeError
 from estimator.kalman import wrap_angle
 
 
-def estimate_sigma(z: np.ndarray, valid: np.ndarray | None = None, angular: tuple[int, ...] = (6,)) -> np.ndarray:
+def estimate_sigma(
+    z: np.ndarray, valid: np.ndarray | None = None, angular: tuple[int, ...] = (6,)
+) -> np.ndarray:
     """Per-component noise σ from a recorded run.
 
     Parameters
@@ -67,7 +69,9 @@ def estimate_noise_config(z: np.ndarray, valid: np.ndarray | None = None) -> Noi
     )
 
 
-def estimate_gauss_markov(t_s: np.ndarray, err: np.ndarray, max_lag_s: float = 30.0) -> tuple[float, float]:
+def estimate_gauss_markov(
+    t_s: np.ndarray, err: np.ndarray, max_lag_s: float = 30.0
+) -> tuple[float, float]:
     """σ and correlation time of an error modelled as a first-order Gauss–Markov process.
 
     A stationary first-order Gauss–Markov error ``ḃ = -b / τ + w`` has autocorrelation
@@ -96,7 +100,9 @@ def estimate_gauss_markov(t_s: np.ndarray, err: np.ndarray, max_lag_s: float = 3
     e = np.asarray(err, float)
     e = e[:, None] if e.ndim == 1 else e
     if t.ndim != 1 or e.shape[0] != t.size or t.size < 10:
-        raise EstimatorShapeError(f"t_s {t.shape} and err {np.shape(err)}: need (K >= 10,) and (K, ...) alike")
+        raise EstimatorShapeError(
+            f"t_s {t.shape} and err {np.shape(err)}: need (K >= 10,) and (K, ...) alike"
+        )
     dt = float(np.median(np.diff(t)))
     if not dt > 0:
         raise EstimatorShapeError(f"t_s must increase (median interval {dt!r} s)")

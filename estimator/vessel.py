@@ -94,8 +94,10 @@ class VesselFilter:
         self.t_s: float | None = None
         if x0 is not None:
             self.x = np.array(x0, dtype=float).reshape(9)
-            self.P = np.array(P0, dtype=float).reshape(9, 9) if P0 is not None else np.diag(
-                np.asarray(self.config.init.sigma) ** 2
+            self.P = (
+                np.array(P0, dtype=float).reshape(9, 9)
+                if P0 is not None
+                else np.diag(np.asarray(self.config.init.sigma) ** 2)
             )
             self.t_s = float(t0_s) if t0_s is not None else 0.0
         self._transitions: dict[float, tuple[np.ndarray, np.ndarray]] = {}
@@ -126,7 +128,9 @@ class VesselFilter:
     def predict_to(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Predicted ``(x, P)`` at ``t_s`` without changing the filter."""
         if self.x is None:
-            raise EstimatorStateError("predict_to: filter not initialised (no sample with a valid position yet)")
+            raise EstimatorStateError(
+                "predict_to: filter not initialised (no sample with a valid position yet)"
+            )
         F, Q = self.model.transition(max(0.0, t_s - self.t_s))
         return predict(self.x, self.P, F, Q)
 
@@ -157,7 +161,13 @@ class VesselFilter:
         F, Q = self._transition(dt)
         x, P = predict(self.x, self.P, F, Q)
         prep = prepare(
-            zT, vT, lost, x[:8, None], np.diag(P)[:8, None], self.config, self.gate_threshold,
+            zT,
+            vT,
+            lost,
+            x[:8, None],
+            np.diag(P)[:8, None],
+            self.config,
+            self.gate_threshold,
             isotropic=False,
         )
         R = np.diag(prep.r[:, 0])

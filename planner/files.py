@@ -76,8 +76,13 @@ class FileAccess:
         None here: this reader reads when asked."""
         return None
 
-    def locate(self, name: str | Path, what: str, bundled: Mapping[str, str] | None = None,
-               base: Path | None = None) -> tuple[Path, str]:
+    def locate(
+        self,
+        name: str | Path,
+        what: str,
+        bundled: Mapping[str, str] | None = None,
+        base: Path | None = None,
+    ) -> tuple[Path, str]:
         """The file ``name`` names and its label: a file of that name where this reader may look
         (the current folder, or ``base``, when trusted; the folders, when not), else the bundled
         file of that name (``bundled``: bundled name -> file in ``planner/data``).
@@ -97,7 +102,11 @@ class FileAccess:
                 return path, str(path)
             if bundled and label in bundled:
                 return bundled_path(bundled[label]), label
-            known = f", and not a bundled {what} (bundled: {', '.join(sorted(bundled))})" if bundled else ""
+            known = (
+                f", and not a bundled {what} (bundled: {', '.join(sorted(bundled))})"
+                if bundled
+                else ""
+            )
             raise FileRefusedError(f"{path}: no such {what} file{known}", what)
         for candidate in self._candidates(Path(name), base):
             real = Path(os.path.realpath(candidate))
@@ -107,8 +116,13 @@ class FileAccess:
             return bundled_path(bundled[label]), label
         raise self._refused(label, what)
 
-    def read(self, name: str | Path, what: str, bundled: Mapping[str, str] | None = None,
-             base: Path | None = None) -> OpenedFile:
+    def read(
+        self,
+        name: str | Path,
+        what: str,
+        bundled: Mapping[str, str] | None = None,
+        base: Path | None = None,
+    ) -> OpenedFile:
         """Read the ``what`` (``"mission"``, ``"area"``...) that ``name`` names (see :meth:`locate`).
 
         Raises
@@ -148,15 +162,20 @@ class FileAccess:
             raise
         except OSError as exc:
             if self.trusted:
-                raise FileRefusedError(f"{label}: cannot read {what}: {exc.strerror}", what) from None
+                raise FileRefusedError(
+                    f"{label}: cannot read {what}: {exc.strerror}", what
+                ) from None
             raise self._refused(label, what) from None
         try:
             st = os.fstat(fd)
             if not stat.S_ISREG(st.st_mode):
                 raise self._refused(label, what)
             if st.st_size > self.max_bytes:
-                raise FileRefusedError(f"{what} {label!r}: {st.st_size} bytes, larger than the "
-                                       f"{self.max_bytes} bytes allowed (max_file_bytes)", what)
+                raise FileRefusedError(
+                    f"{what} {label!r}: {st.st_size} bytes, larger than the "
+                    f"{self.max_bytes} bytes allowed (max_file_bytes)",
+                    what,
+                )
             chunks, size = [], 0
             while size <= self.max_bytes:  # a file that grows while read is still capped
                 chunk = os.read(fd, min(1 << 20, self.max_bytes + 1 - size))
@@ -169,16 +188,21 @@ class FileAccess:
         finally:
             os.close(fd)
         if size > self.max_bytes:
-            raise FileRefusedError(f"{what} {label!r}: larger than the {self.max_bytes} bytes allowed "
-                                   "(max_file_bytes)", what)
+            raise FileRefusedError(
+                f"{what} {label!r}: larger than the {self.max_bytes} bytes allowed "
+                "(max_file_bytes)",
+                what,
+            )
         try:
             text = b"".join(chunks).decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise FileRefusedError(f"{what} {label!r}: not UTF-8 text (byte {exc.start})", what) from None
+            raise FileRefusedError(
+                f"{what} {label!r}: not UTF-8 text (byte {exc.start})", what
+            ) from None
         return OpenedFile(text, Path(real), label)
 
 
 #: The trusted reader: command lines and config files of the person who starts the process.
 TRUSTED = FileAccess()
 
-__all__ = ["DEFAULT_MAX_FILE_BYTES", "FileAccess", "OpenedFile", "TRUSTED", "bundled_path"]
+__all__ = ["DEFAULT_MAX_FILE_BYTES", "TRUSTED", "FileAccess", "OpenedFile", "bundled_path"]

@@ -33,8 +33,11 @@ class GeoOrigin:
     alt_m: float = 0.0
 
     def __post_init__(self) -> None:
-        for name, lo, hi in (("lat_deg", -90.0, 90.0), ("lon_deg", -180.0, 180.0),
-                             ("alt_m", -1.0e4, 1.0e5)):
+        for name, lo, hi in (
+            ("lat_deg", -90.0, 90.0),
+            ("lon_deg", -180.0, 180.0),
+            ("alt_m", -1.0e4, 1.0e5),
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise PlannerInputError(f"origin {name} must be a number, got {value!r}")
@@ -42,7 +45,9 @@ class GeoOrigin:
                 raise PlannerInputError(f"origin {name} = {value!r} must be in [{lo}, {hi}]")
 
 
-def to_local(lat_deg: np.ndarray, lon_deg: np.ndarray, origin: GeoOrigin) -> tuple[np.ndarray, np.ndarray]:
+def to_local(
+    lat_deg: np.ndarray, lon_deg: np.ndarray, origin: GeoOrigin
+) -> tuple[np.ndarray, np.ndarray]:
     """Geodetic → local ENU.
 
     Parameters
@@ -58,15 +63,19 @@ def to_local(lat_deg: np.ndarray, lon_deg: np.ndarray, origin: GeoOrigin) -> tup
     """
     lat = np.asarray(lat_deg, dtype=float)
     lon = np.asarray(lon_deg, dtype=float)
-    e, n, _ = pymap3d.geodetic2enu(lat, lon, np.full(lat.shape, origin.alt_m),
-                                   origin.lat_deg, origin.lon_deg, origin.alt_m)
+    e, n, _ = pymap3d.geodetic2enu(
+        lat, lon, np.full(lat.shape, origin.alt_m), origin.lat_deg, origin.lon_deg, origin.alt_m
+    )
     return np.asarray(e, dtype=float), np.asarray(n, dtype=float)
 
 
-def to_geodetic(x_m: np.ndarray, y_m: np.ndarray, origin: GeoOrigin) -> tuple[np.ndarray, np.ndarray]:
+def to_geodetic(
+    x_m: np.ndarray, y_m: np.ndarray, origin: GeoOrigin
+) -> tuple[np.ndarray, np.ndarray]:
     """Local ENU (on the origin's tangent plane, up = 0) → geodetic latitude/longitude, degrees."""
     x = np.asarray(x_m, dtype=float)
     y = np.asarray(y_m, dtype=float)
-    lat, lon, _ = pymap3d.enu2geodetic(x, y, np.zeros(x.shape), origin.lat_deg, origin.lon_deg,
-                                       origin.alt_m)
+    lat, lon, _ = pymap3d.enu2geodetic(
+        x, y, np.zeros(x.shape), origin.lat_deg, origin.lon_deg, origin.alt_m
+    )
     return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)

@@ -31,9 +31,13 @@ def _ring_local(coords: Any, origin: GeoOrigin, where: str) -> np.ndarray:
     try:
         arr = np.asarray(coords, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise MissionFileError(f"{where}: ring coordinates must be [lon, lat] numbers: {exc}") from exc
+        raise MissionFileError(
+            f"{where}: ring coordinates must be [lon, lat] numbers: {exc}"
+        ) from exc
     if arr.ndim != 2 or arr.shape[1] < 2 or arr.shape[0] < 4:
-        raise MissionFileError(f"{where}: a ring needs >= 4 [lon, lat] positions, got shape {arr.shape}")
+        raise MissionFileError(
+            f"{where}: a ring needs >= 4 [lon, lat] positions, got shape {arr.shape}"
+        )
     x, y = to_local(arr[:, 1], arr[:, 0], origin)
     return np.column_stack([x, y])
 
@@ -49,7 +53,9 @@ def _polygon(rings: Any, origin: GeoOrigin, where: str) -> Polygon:
     return poly
 
 
-def geofence_from_geojson(obj: Any, origin: GeoOrigin, source: str = "<geojson>") -> Polygon | MultiPolygon:
+def geofence_from_geojson(
+    obj: Any, origin: GeoOrigin, source: str = "<geojson>"
+) -> Polygon | MultiPolygon:
     """Water polygon in the local frame from a parsed GeoJSON object.
 
     Parameters
@@ -68,7 +74,9 @@ def geofence_from_geojson(obj: Any, origin: GeoOrigin, source: str = "<geojson>"
         feats = obj.get("features")
         if not isinstance(feats, list) or not feats:
             raise MissionFileError(f"{source}: FeatureCollection has no 'features'")
-        parts = [geofence_from_geojson(f, origin, f"{source} features[{i}]") for i, f in enumerate(feats)]
+        parts = [
+            geofence_from_geojson(f, origin, f"{source} features[{i}]") for i, f in enumerate(feats)
+        ]
         return unary_union(parts)
     if kind == "Feature":
         return geofence_from_geojson(obj.get("geometry"), origin, f"{source} geometry")
@@ -78,11 +86,15 @@ def geofence_from_geojson(obj: Any, origin: GeoOrigin, source: str = "<geojson>"
     if kind == "MultiPolygon":
         if not isinstance(coords, list) or not coords:
             raise MissionFileError(f"{source}: MultiPolygon coordinates must be a non-empty list")
-        return unary_union([_polygon(c, origin, f"{source} polygon {i}") for i, c in enumerate(coords)])
+        return unary_union(
+            [_polygon(c, origin, f"{source} polygon {i}") for i, c in enumerate(coords)]
+        )
     raise MissionFileError(f"{source}: geofence type {kind!r} must be Polygon or MultiPolygon")
 
 
-def load_geofence(path: str | Path, origin: GeoOrigin, files: FileAccess = TRUSTED) -> Polygon | MultiPolygon:
+def load_geofence(
+    path: str | Path, origin: GeoOrigin, files: FileAccess = TRUSTED
+) -> Polygon | MultiPolygon:
     """Read a GeoJSON water polygon (through ``files``, :mod:`planner.files`) in the local frame at ``origin``."""
     f = files.read(path, "geofence")
     return geofence_from_text(f.text, origin, f.label)
@@ -93,7 +105,9 @@ def geofence_from_text(text: str, origin: GeoOrigin, source: str) -> Polygon | M
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise MissionFileError(f"{source}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
+        raise MissionFileError(
+            f"{source}: line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from exc
     return geofence_from_geojson(obj, origin, source)
 
 
@@ -114,8 +128,9 @@ def check_geofence(path: PlannedPath, fence: Polygon | MultiPolygon) -> None:
     outside = line.difference(grown)
     parts = getattr(outside, "geoms", [outside])
     chord = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1])))])
-    first = min((line.project(shapely.Point(g.coords[0])) for g in parts if not g.is_empty),
-                default=0.0)
+    first = min(
+        (line.project(shapely.Point(g.coords[0])) for g in parts if not g.is_empty), default=0.0
+    )
     s = float(np.interp(first, chord, path.s_m))
     x, y, _, _ = path.evaluate(np.array([s]))
     x0, y0 = float(x[0]), float(y[0])
@@ -126,4 +141,5 @@ def check_geofence(path: PlannedPath, fence: Polygon | MultiPolygon) -> None:
         where += f" (lat {lat[0]:.6f}°, lon {lon[0]:.6f}°)"
     verb = "starts outside" if s <= 0.0 else "leaves"
     raise GeofenceViolationError(
-        f"path {verb} the geofence on {element} at s = {s:.1f} m, {where}", element, s, x0, y0)
+        f"path {verb} the geofence on {element} at s = {s:.1f} m, {where}", element, s, x0, y0
+    )

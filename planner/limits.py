@@ -76,7 +76,7 @@ class VehicleLimits:
         k = self.kappa_max_1pm(speed_mps)
         return k * k / (2.0 * self.sharpness_1pm2(speed_mps))
 
-    def replace(self, **changes: float) -> "VehicleLimits":
+    def replace(self, **changes: float) -> VehicleLimits:
         """A copy with some fields changed (validated again)."""
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         unknown = set(changes) - set(values)

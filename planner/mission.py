@@ -99,7 +99,9 @@ class Mission:
     geofence_source: str | None = None
 
 
-def plan_mission(mission: Mission, turn_model: str = "exact", check_fence: bool = True) -> PlannedPath:
+def plan_mission(
+    mission: Mission, turn_model: str = "exact", check_fence: bool = True
+) -> PlannedPath:
     """Plan a mission: local path, lat/lon of every sub-waypoint, geofence check.
 
     Raises
@@ -107,8 +109,13 @@ def plan_mission(mission: Mission, turn_model: str = "exact", check_fence: bool 
     PlannerError
         Any planner error; GeofenceViolationError if the path leaves ``mission.geofence``.
     """
-    path = plan_path(mission.waypoints_xy_m, limits=mission.limits, spacing_m=mission.spacing_m,
-                     closed=mission.closed, turn_model=turn_model).with_geodetic(mission.origin)
+    path = plan_path(
+        mission.waypoints_xy_m,
+        limits=mission.limits,
+        spacing_m=mission.spacing_m,
+        closed=mission.closed,
+        turn_model=turn_model,
+    ).with_geodetic(mission.origin)
     if check_fence and mission.geofence is not None:
         from planner.geofence import check_geofence
 
@@ -118,14 +125,18 @@ def plan_mission(mission: Mission, turn_model: str = "exact", check_fence: bool 
 
 def bundled_missions_text() -> str:
     """The bundled missions as ``name (description)``, comma-separated, for error messages."""
-    return ", ".join(f"{name} ({BUNDLED_DESCRIPTIONS.get(name, BUNDLED_MISSIONS[name])})"
-                     for name in sorted(BUNDLED_MISSIONS))
+    return ", ".join(
+        f"{name} ({BUNDLED_DESCRIPTIONS.get(name, BUNDLED_MISSIONS[name])})"
+        for name in sorted(BUNDLED_MISSIONS)
+    )
 
 
 def bundled_mission_path(name: str = "limfjord") -> Path:
     """File of a mission shipped with the package (``"limfjord"``: the demo at Aalborg)."""
     if name not in BUNDLED_MISSIONS:
-        raise MissionFileError(f"no bundled mission {name!r}; bundled missions: {bundled_missions_text()}")
+        raise MissionFileError(
+            f"no bundled mission {name!r}; bundled missions: {bundled_missions_text()}"
+        )
     return bundled_path(BUNDLED_MISSIONS[name])
 
 
@@ -141,8 +152,10 @@ def resolve_mission(source: str | Path) -> Path:
     try:
         return TRUSTED.locate(source, "mission", BUNDLED_MISSIONS)[0]
     except FileRefusedError:
-        raise MissionFileError(f"{source}: no such mission file, and not a bundled mission; "
-                               f"bundled missions: {bundled_missions_text()}") from None
+        raise MissionFileError(
+            f"{source}: no such mission file, and not a bundled mission; "
+            f"bundled missions: {bundled_missions_text()}"
+        ) from None
 
 
 def load_mission(source: str | Path, files: FileAccess = TRUSTED) -> Mission:
@@ -170,12 +183,18 @@ def load_mission(source: str | Path, files: FileAccess = TRUSTED) -> Mission:
         try:
             doc = json.loads(f.text)
         except json.JSONDecodeError as exc:
-            raise MissionFileError(f"{where}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
+            raise MissionFileError(
+                f"{where}: line {exc.lineno} column {exc.colno}: {exc.msg}"
+            ) from exc
         return _mission_from_geojson(doc, f, files)
-    raise MissionFileError(f"{where}: unknown mission format {suffix!r}; use .toml, .geojson or .json")
+    raise MissionFileError(
+        f"{where}: unknown mission format {suffix!r}; use .toml, .geojson or .json"
+    )
 
 
-def _number(table: dict, key: str, where: str, required: bool = True, default: float = 0.0) -> float:
+def _number(
+    table: dict, key: str, where: str, required: bool = True, default: float = 0.0
+) -> float:
     if key not in table:
         if required:
             raise MissionFileError(f"{where}: missing key {key!r}")
@@ -190,8 +209,11 @@ def _origin(table: Any, where: str) -> GeoOrigin:
     if not isinstance(table, dict):
         raise MissionFileError(f"{where}: must be a table with lat_deg, lon_deg (alt_m)")
     try:
-        return GeoOrigin(_number(table, "lat_deg", where), _number(table, "lon_deg", where),
-                         _number(table, "alt_m", where, required=False))
+        return GeoOrigin(
+            _number(table, "lat_deg", where),
+            _number(table, "lon_deg", where),
+            _number(table, "alt_m", where, required=False),
+        )
     except PlannerError as exc:
         if isinstance(exc, MissionFileError):
             raise
@@ -247,21 +269,36 @@ def _common(doc: dict, where: str) -> dict[str, Any]:
     fence = doc.get("geofence")
     if fence is not None and not isinstance(fence, str):
         raise MissionFileError(f"{where}.geofence = {fence!r} must be a file name")
-    return {"spacing_m": spacing, "closed": closed, "name": name,
-            "geofence": fence}
+    return {"spacing_m": spacing, "closed": closed, "name": name, "geofence": fence}
 
 
-def _finish(origin: GeoOrigin, waypoints: np.ndarray, limits: VehicleLimits, common: dict,
-            f: OpenedFile, files: FileAccess) -> Mission:
+def _finish(
+    origin: GeoOrigin,
+    waypoints: np.ndarray,
+    limits: VehicleLimits,
+    common: dict,
+    f: OpenedFile,
+    files: FileAccess,
+) -> Mission:
     fence, fence_source = None, None
     if common["geofence"] is not None:
         from planner.geofence import geofence_from_text
 
-        g = files.read(common["geofence"], "geofence", base=f.path.parent)  # relative to the mission
+        g = files.read(
+            common["geofence"], "geofence", base=f.path.parent
+        )  # relative to the mission
         fence, fence_source = geofence_from_text(g.text, origin, g.label), str(g.path)
-    return Mission(origin=origin, waypoints_xy_m=waypoints, limits=limits,
-                   spacing_m=common["spacing_m"], closed=common["closed"], geofence=fence,
-                   name=common["name"], source=str(f.path), geofence_source=fence_source)
+    return Mission(
+        origin=origin,
+        waypoints_xy_m=waypoints,
+        limits=limits,
+        spacing_m=common["spacing_m"],
+        closed=common["closed"],
+        geofence=fence,
+        name=common["name"],
+        source=str(f.path),
+        geofence_source=fence_source,
+    )
 
 
 def _mission_from_toml(doc: dict, f: OpenedFile, files: FileAccess) -> Mission:
@@ -279,8 +316,10 @@ def _mission_from_toml(doc: dict, f: OpenedFile, files: FileAccess) -> Mission:
     if "survey" in doc:
         wps = np.vstack([wps, _survey(doc["survey"], origin, f"{where}: [survey]")])
     if wps.shape[0] < 2:
-        raise MissionFileError(f"{where}: needs at least 2 [[waypoint]] entries or a [survey], "
-                               f"got {wps.shape[0]} waypoint(s)")
+        raise MissionFileError(
+            f"{where}: needs at least 2 [[waypoint]] entries or a [survey], "
+            f"got {wps.shape[0]} waypoint(s)"
+        )
     return _finish(origin, wps, limits, common, f, files)
 
 
@@ -294,7 +333,9 @@ def _survey(table: Any, origin: GeoOrigin, where: str) -> np.ndarray:
     run_out = _number(table, "run_out_m", where, required=False)
     verts = _points(table.get("vertex", []), origin, f"{where} vertex")
     if verts.shape[0] < 3:
-        raise MissionFileError(f"{where}: needs >= 3 [[survey.vertex]] entries, got {verts.shape[0]}")
+        raise MissionFileError(
+            f"{where}: needs >= 3 [[survey.vertex]] entries, got {verts.shape[0]}"
+        )
     try:
         return survey_waypoints(survey_lines(verts, spacing, angle), run_out)
     except PlannerError as exc:
@@ -306,8 +347,13 @@ def _mission_from_geojson(doc: Any, f: OpenedFile, files: FileAccess) -> Mission
     props: dict = {}
     geom = doc
     if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
-        feats = [f for f in doc.get("features", []) if isinstance(f, dict)
-                 and isinstance(f.get("geometry"), dict) and f["geometry"].get("type") == "LineString"]
+        feats = [
+            f
+            for f in doc.get("features", [])
+            if isinstance(f, dict)
+            and isinstance(f.get("geometry"), dict)
+            and f["geometry"].get("type") == "LineString"
+        ]
         if not feats:
             raise MissionFileError(f"{where}: FeatureCollection has no LineString feature")
         doc = feats[0]
@@ -322,14 +368,23 @@ def _mission_from_geojson(doc: Any, f: OpenedFile, files: FileAccess) -> Mission
         coords = np.asarray(geom.get("coordinates"), dtype=float)
     except (TypeError, ValueError) as exc:
         raise MissionFileError(f"{where}: coordinates must be [lon, lat] numbers: {exc}") from exc
-    if coords.ndim != 2 or coords.shape[1] < 2 or coords.shape[0] < 2 or not np.isfinite(coords).all():
-        raise MissionFileError(f"{where}: coordinates must be >= 2 finite [lon, lat] positions, "
-                               f"got shape {coords.shape}")
+    if (
+        coords.ndim != 2
+        or coords.shape[1] < 2
+        or coords.shape[0] < 2
+        or not np.isfinite(coords).all()
+    ):
+        raise MissionFileError(
+            f"{where}: coordinates must be >= 2 finite [lon, lat] positions, "
+            f"got shape {coords.shape}"
+        )
     if "origin" in props:
         origin = _origin(props["origin"], f"{where}: properties.origin")
     else:
-        origin = _origin({"lat_deg": float(coords[0, 1]), "lon_deg": float(coords[0, 0])},
-                         f"{where}: coordinates[0]")
+        origin = _origin(
+            {"lat_deg": float(coords[0, 1]), "lon_deg": float(coords[0, 0])},
+            f"{where}: coordinates[0]",
+        )
     limits = _limits(props.get("limits"), f"{where}: properties.limits")
     common = _common(props, f"{where}: properties")
     x, y = to_local(coords[:, 1], coords[:, 0], origin)

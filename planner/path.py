@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dialect.angles import wrap_angle
-
 from planner.errors import (
     PlannerDuplicateWaypointError,
     PlannerGeometryError,
@@ -93,7 +92,7 @@ class PlannedPath:
     pieces: PathPieces
     lat_deg: np.ndarray | None = None
     lon_deg: np.ndarray | None = None
-    origin: "GeoOrigin | None" = None
+    origin: GeoOrigin | None = None
 
     @property
     def length_m(self) -> float:
@@ -108,7 +107,7 @@ class PlannedPath:
         x, y, th, k = self.pieces.evaluate(np.atleast_1d(s_m))
         return x, y, wrap_angle(th), k
 
-    def with_geodetic(self, origin: "GeoOrigin") -> "PlannedPath":
+    def with_geodetic(self, origin: GeoOrigin) -> PlannedPath:
         """A copy with ``lat_deg``/``lon_deg`` filled in, the local frame being ENU at ``origin``."""
         from planner.geodesy import to_geodetic
 
@@ -135,7 +134,9 @@ def _validate_waypoints(waypoints_xy_m: np.ndarray) -> np.ndarray:
     try:
         p = np.array(waypoints_xy_m, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise PlannerInputError(f"waypoints_xy_m must be an (N, 2) array of numbers: {exc}") from exc
+        raise PlannerInputError(
+            f"waypoints_xy_m must be an (N, 2) array of numbers: {exc}"
+        ) from exc
     if p.ndim != 2 or p.shape[1] != 2:
         raise PlannerInputError(f"waypoints_xy_m must have shape (N, 2), got {p.shape}")
     if p.shape[0] < 2:
@@ -204,8 +205,12 @@ def plan_path(
     lim = VehicleLimits() if limits is None else limits
     if not isinstance(lim, VehicleLimits):
         raise PlannerInputError(f"limits must be a VehicleLimits, got {type(lim).__name__}")
-    if isinstance(spacing_m, bool) or not isinstance(spacing_m, (int, float)) \
-            or not math.isfinite(spacing_m) or spacing_m <= 0:
+    if (
+        isinstance(spacing_m, bool)
+        or not isinstance(spacing_m, (int, float))
+        or not math.isfinite(spacing_m)
+        or spacing_m <= 0
+    ):
         raise PlannerInputError(f"spacing_m = {spacing_m!r} must be finite and > 0")
     if turn_model not in TURN_MODELS:
         raise PlannerInputError(f"turn_model = {turn_model!r} must be one of {TURN_MODELS}")
@@ -216,7 +221,9 @@ def plan_path(
             p = p[:-1]
             notes.append("closed loop: last waypoint equals the first and was dropped")
         if p.shape[0] < 3:
-            raise PlannerInputError(f"a closed loop needs at least 3 distinct waypoints, got {p.shape[0]}")
+            raise PlannerInputError(
+                f"a closed loop needs at least 3 distinct waypoints, got {p.shape[0]}"
+            )
     n = p.shape[0]
     nxt = np.roll(p, -1, axis=0) if closed else p[1:]
     d = nxt - p[: nxt.shape[0]]
@@ -228,7 +235,9 @@ def plan_path(
         k = (j + 1) % n
         raise PlannerDuplicateWaypointError(
             f"waypoints {j} and {k} coincide (distance {ell[j]:.3g} m, must be >= "
-            f"{DUPLICATE_TOLERANCE_M:g} m): leg {j} has no direction", j)
+            f"{DUPLICATE_TOLERANCE_M:g} m): leg {j} has no direction",
+            j,
+        )
     u = d / ell[:, None]
     theta_leg = np.arctan2(d[:, 1], d[:, 0])
     # eps[j] is the deflection at the end of leg j (no turn after the last leg of an open path).
@@ -240,7 +249,8 @@ def plan_path(
         k = (j + 1) % n
         raise PlannerGeometryError(
             f"waypoint {k} reverses the course exactly (deflection 180°, allowed < 180°): "
-            "no turn can be tangent to both legs; add a waypoint beside it to make a U-turn")
+            "no turn can be tangent to both legs; add a waypoint beside it to make a U-turn"
+        )
     has_turn = np.abs(eps) >= COLLINEAR_TOLERANCE_RAD
     for j in np.flatnonzero(~has_turn[: n_legs if closed else n_legs - 1]):
         notes.append(f"waypoint {(j + 1) % n} is collinear with its neighbours: no turn")
@@ -267,20 +277,26 @@ def plan_path(
             raise PlannerLegTooShortError(
                 f"leg {j} (waypoint {j} → {k}) is {ell[j]:.3f} m long but its turns need "
                 f"{need:.3f} m even at min_speed_mps = {lim.min_speed_mps:g} m/s "
-                f"(cruise needs {t_start[j] + t_end[j]:.3f} m)", j, float(ell[j]), need)
+                f"(cruise needs {t_start[j] + t_end[j]:.3f} m)",
+                j,
+                float(ell[j]),
+                need,
+            )
         # Share what a short leg has beyond the minimum-speed demand in proportion to how
         # much each end would like to have in addition.
         slack = ell - ts_min - te_min
         want_s, want_e = t_start - ts_min, t_end - te_min
-        frac_e = np.divide(want_e, want_s + want_e, out=np.full(n_legs, 0.5),
-                           where=(want_s + want_e) > 0)
+        frac_e = np.divide(
+            want_e, want_s + want_e, out=np.full(n_legs, 0.5), where=(want_s + want_e) > 0
+        )
         budget_end = np.where(short, te_min + slack * frac_e, np.inf)
         budget_start = np.where(short, ts_min + slack * (1.0 - frac_e), np.inf)
         next_start = np.roll(budget_start, -1) if closed else np.append(budget_start[1:], np.inf)
         budget = np.minimum(budget_end, next_start)
         need = has_turn & (budget < t_end)
-        speed[need] = max_speed_for_tangent(abs_eps[need], budget[need], lim.min_speed_mps,
-                                            cruise, a_lat, alpha)
+        speed[need] = max_speed_for_tangent(
+            abs_eps[need], budget[need], lim.min_speed_mps, cruise, a_lat, alpha
+        )
     shape = turn_shape(abs_eps, speed, a_lat, alpha)
     t_end = np.where(has_turn, shape.tangent_m, 0.0)
     t_start = np.roll(t_end, 1) if closed else np.concatenate([[0.0], t_end[:-1]])
@@ -299,7 +315,9 @@ def plan_path(
     e_pt = v_end + t_end[:, None] * u_next
     c_in, s_in = np.cos(th_in), np.sin(th_in)
     bxl, byl = shape.bx, sgn * shape.by
-    b_pt = np.column_stack([a_pt[:, 0] + c_in * bxl - s_in * byl, a_pt[:, 1] + s_in * bxl + c_in * byl])
+    b_pt = np.column_stack(
+        [a_pt[:, 0] + c_in * bxl - s_in * byl, a_pt[:, 1] + s_in * bxl + c_in * byl]
+    )
     th_b = th_in + sgn * 0.5 * shape.kappa_peak_1pm * shape.clothoid_m
     sig = sgn * shape.sigma_1pm2
     kpk = sgn * shape.kappa_peak_1pm
@@ -326,11 +344,20 @@ def plan_path(
     # Pieces shorter than float resolution (a straight used up exactly) would only add noise.
     keep = length > 1e-9
     pieces = PathPieces(
-        kind=kind[keep], s0_m=_readonly(s_block[keep]), length_m=_readonly(length[keep]),
-        x0_m=_readonly(x0[keep]), y0_m=_readonly(y0[keep]), heading0_rad=_readonly(h0[keep]),
-        x1_m=_readonly(x1[keep]), y1_m=_readonly(y1[keep]), heading1_rad=_readonly(h1[keep]),
-        kappa0_1pm=_readonly(k0[keep]), dkappa_1pm2=_readonly(dk[keep]),
-        element_is_turn=is_turn[keep], element_index=owner[keep], waypoint_count=n,
+        kind=kind[keep],
+        s0_m=_readonly(s_block[keep]),
+        length_m=_readonly(length[keep]),
+        x0_m=_readonly(x0[keep]),
+        y0_m=_readonly(y0[keep]),
+        heading0_rad=_readonly(h0[keep]),
+        x1_m=_readonly(x1[keep]),
+        y1_m=_readonly(y1[keep]),
+        heading1_rad=_readonly(h1[keep]),
+        kappa0_1pm=_readonly(k0[keep]),
+        dkappa_1pm2=_readonly(dk[keep]),
+        element_is_turn=is_turn[keep],
+        element_index=owner[keep],
+        waypoint_count=n,
         closed=bool(closed),
     )
     total = pieces.total_m
@@ -355,8 +382,13 @@ def plan_path(
     for j in np.flatnonzero(lowered):
         dist = _span_distance(s, s_a[j], s_e[j])
         if closed:
-            dist = np.minimum(dist, np.minimum(_span_distance(s + total, s_a[j], s_e[j]),
-                                               _span_distance(s - total, s_a[j], s_e[j])))
+            dist = np.minimum(
+                dist,
+                np.minimum(
+                    _span_distance(s + total, s_a[j], s_e[j]),
+                    _span_distance(s - total, s_a[j], s_e[j]),
+                ),
+            )
         env = np.sqrt(speed[j] ** 2 + 2.0 * lim.longitudinal_accel_mps2 * dist)
         np.minimum(speed_ref, env, out=speed_ref)
 
@@ -366,28 +398,50 @@ def plan_path(
     for j in corner_legs.tolist():
         k = (j + 1) % n
         if not has_turn[j]:
-            turns.append(TurnRecord(
-                waypoint_index=k, deflection_rad=0.0, kind="none", speed_mps=float(speed[j]),
-                speed_lowered=False, kappa_max_1pm=float(shape.kappa_max_1pm[j]),
-                sigma_1pm2=float(shape.sigma_1pm2[j]), kappa_peak_1pm=0.0, tangent_m=0.0,
-                s_start_m=float(s_a[j]), s_end_m=float(s_a[j]),
-                key_points={}, key_s_m={}))
+            turns.append(
+                TurnRecord(
+                    waypoint_index=k,
+                    deflection_rad=0.0,
+                    kind="none",
+                    speed_mps=float(speed[j]),
+                    speed_lowered=False,
+                    kappa_max_1pm=float(shape.kappa_max_1pm[j]),
+                    sigma_1pm2=float(shape.sigma_1pm2[j]),
+                    kappa_peak_1pm=0.0,
+                    tangent_m=0.0,
+                    s_start_m=float(s_a[j]),
+                    s_end_m=float(s_a[j]),
+                    key_points={},
+                    key_s_m={},
+                )
+            )
             continue
         names = names5 if shape.has_arc[j] else names3
         kp = {nm: (float(kx[j, i]), float(ky[j, i])) for i, nm in enumerate(names) if nm}
         ks = {nm: float(key_s[j, i]) for i, nm in enumerate(names) if nm}
-        turns.append(TurnRecord(
-            waypoint_index=k, deflection_rad=float(eps[j]),
-            kind="clothoid-arc-clothoid" if shape.has_arc[j] else "clothoids",
-            speed_mps=float(speed[j]), speed_lowered=bool(lowered[j]),
-            kappa_max_1pm=float(shape.kappa_max_1pm[j]), sigma_1pm2=float(shape.sigma_1pm2[j]),
-            kappa_peak_1pm=float(shape.kappa_peak_1pm[j]), tangent_m=float(t_end[j]),
-            s_start_m=float(s_a[j]), s_end_m=float(s_e[j]), key_points=kp, key_s_m=ks))
+        turns.append(
+            TurnRecord(
+                waypoint_index=k,
+                deflection_rad=float(eps[j]),
+                kind="clothoid-arc-clothoid" if shape.has_arc[j] else "clothoids",
+                speed_mps=float(speed[j]),
+                speed_lowered=bool(lowered[j]),
+                kappa_max_1pm=float(shape.kappa_max_1pm[j]),
+                sigma_1pm2=float(shape.sigma_1pm2[j]),
+                kappa_peak_1pm=float(shape.kappa_peak_1pm[j]),
+                tangent_m=float(t_end[j]),
+                s_start_m=float(s_a[j]),
+                s_end_m=float(s_e[j]),
+                key_points=kp,
+                key_s_m=ks,
+            )
+        )
         if lowered[j]:
             notes.append(
                 f"turn at waypoint {k}: speed lowered from {cruise:g} to {speed[j]:.3f} m/s "
                 f"because leg {j} ({ell[j]:.2f} m) and/or leg {(j + 1) % n_legs} "
-                f"({ell[(j + 1) % n_legs]:.2f} m) cannot hold the cruise-speed turn")
+                f"({ell[(j + 1) % n_legs]:.2f} m) cannot hold the cruise-speed turn"
+            )
 
     if turn_model == "hermite":
         from planner.hermite import apply_hermite
@@ -395,8 +449,18 @@ def plan_path(
         x, y, th, kap, turns = apply_hermite(s, x, y, th, kap, turns, pieces)
 
     return PlannedPath(
-        s_m=_readonly(s), x_m=_readonly(x), y_m=_readonly(y), heading_rad=_readonly(wrap_angle(th)),
-        curvature_1pm=_readonly(kap), speed_mps=_readonly(speed_ref),
-        waypoints_xy_m=_readonly(p), closed=bool(closed), spacing_m=float(spacing_m), limits=lim,
-        turn_model=turn_model, turns=tuple(turns), notes=tuple(notes), pieces=pieces,
+        s_m=_readonly(s),
+        x_m=_readonly(x),
+        y_m=_readonly(y),
+        heading_rad=_readonly(wrap_angle(th)),
+        curvature_1pm=_readonly(kap),
+        speed_mps=_readonly(speed_ref),
+        waypoints_xy_m=_readonly(p),
+        closed=bool(closed),
+        spacing_m=float(spacing_m),
+        limits=lim,
+        turn_model=turn_model,
+        turns=tuple(turns),
+        notes=tuple(notes),
+        pieces=pieces,
     )

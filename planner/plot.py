@@ -15,8 +15,13 @@ import numpy as np
 from planner.path import PlannedPath
 
 #: What the letter of a turn's key point (``A5`` .. ``E5``: letter, waypoint index) marks.
-_KEY_POINT_MEANING = {"A": "clothoid entry (straight ends)", "B": "arc entry (clothoid ends)",
-                      "C": "arc middle", "D": "arc exit (clothoid starts)", "E": "clothoid exit (straight starts)"}
+_KEY_POINT_MEANING = {
+    "A": "clothoid entry (straight ends)",
+    "B": "arc entry (clothoid ends)",
+    "C": "arc middle",
+    "D": "arc exit (clothoid starts)",
+    "E": "clothoid exit (straight starts)",
+}
 
 
 def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "") -> None:
@@ -39,7 +44,13 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
         if geofence is not None:
             for g in getattr(geofence, "geoms", [geofence]):
                 xs, ys = g.exterior.xy
-                ax.fill(xs, ys, color="#e3f0fa", zorder=0, label="water (geofence)" if ax is ax_map else None)
+                ax.fill(
+                    xs,
+                    ys,
+                    color="#e3f0fa",
+                    zorder=0,
+                    label="water (geofence)" if ax is ax_map else None,
+                )
                 for hole in g.interiors:
                     hx, hy = hole.xy
                     ax.fill(hx, hy, color="white", zorder=0)
@@ -48,8 +59,9 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
         ax.plot(path.x_m, path.y_m, "-", color="C0", lw=1.4, label="planned path")
         for t in turns:
             xy = np.array(list(t.key_points.values()))
-            ax.plot(xy[:, 0], xy[:, 1], "o", color="C3" if t.speed_lowered else "C1", ms=3.5,
-                    label=None)
+            ax.plot(
+                xy[:, 0], xy[:, 1], "o", color="C3" if t.speed_lowered else "C1", ms=3.5, label=None
+            )
         ax.set_aspect("equal")
         ax.set_xlabel("x east (m)")
         ax.set_ylabel("y north (m)")
@@ -74,18 +86,42 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
         cx, cy = 0.5 * (allxy.min(axis=0) + allxy.max(axis=0))
         ax_turn.set_xlim(cx - half, cx + half)
         ax_turn.set_ylim(cy - half, cy + half)
-        ax_map.add_patch(Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False, ec="C3", lw=1.0,
-                                   zorder=5))
-        ax_map.annotate("detail →", (cx + half, cy + half), color="C3", fontsize=8,
-                        textcoords="offset points", xytext=(2, 2))
-        ax_turn.set_title(f"detail (red box): turn at waypoint {t.waypoint_index}, "
-                          f"{np.degrees(t.deflection_rad):.0f}°, {t.kind}", fontsize=10)
-        key = "\n".join(f"{name} = {_KEY_POINT_MEANING.get(name[:1], name)}" for name in t.key_points)
-        ax_turn.text(0.02, 0.98, "key points:\n" + key, transform=ax_turn.transAxes, fontsize=8, va="top",
-                     ha="left", bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
+        ax_map.add_patch(
+            Rectangle(
+                (cx - half, cy - half), 2 * half, 2 * half, fill=False, ec="C3", lw=1.0, zorder=5
+            )
+        )
+        ax_map.annotate(
+            "detail →",
+            (cx + half, cy + half),
+            color="C3",
+            fontsize=8,
+            textcoords="offset points",
+            xytext=(2, 2),
+        )
+        ax_turn.set_title(
+            f"detail (red box): turn at waypoint {t.waypoint_index}, "
+            f"{np.degrees(t.deflection_rad):.0f}°, {t.kind}",
+            fontsize=10,
+        )
+        key = "\n".join(
+            f"{name} = {_KEY_POINT_MEANING.get(name[:1], name)}" for name in t.key_points
+        )
+        ax_turn.text(
+            0.02,
+            0.98,
+            "key points:\n" + key,
+            transform=ax_turn.transAxes,
+            fontsize=8,
+            va="top",
+            ha="left",
+            bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9),
+        )
     ax_prof.plot(path.s_m, path.curvature_1pm, color="C0", label="curvature (1/m)")
     ax_prof.axhline(path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8)
-    ax_prof.axhline(-path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8, label="±κ_max at cruise")
+    ax_prof.axhline(
+        -path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8, label="±κ_max at cruise"
+    )
     ax_prof.set_xlabel("arc length s (m)")
     ax_prof.set_ylabel("curvature (1/m)")
     ax_speed = ax_prof.twinx()

@@ -39,8 +39,13 @@ _ITERATIONS = 50
 _TOLERANCE_RAD = 1e-9
 
 
-def start_corners(x_m: float, y_m: float, heading_rad: float, next_xy_m: np.ndarray,
-                  limits: VehicleLimits | None = None) -> np.ndarray:
+def start_corners(
+    x_m: float,
+    y_m: float,
+    heading_rad: float,
+    next_xy_m: np.ndarray,
+    limits: VehicleLimits | None = None,
+) -> np.ndarray:
     """The virtual corners (shape (K, 2), local ENU m) that take a boat at ``(x_m, y_m)``
     heading ``heading_rad`` (ENU, CCW from east) onto a straight leg to ``next_xy_m``.
 
@@ -51,9 +56,13 @@ def start_corners(x_m: float, y_m: float, heading_rad: float, next_xy_m: np.ndar
     lim = VehicleLimits() if limits is None else limits
     here = np.array([x_m, y_m], float)
     target = np.asarray(next_xy_m, float).reshape(2)
-    if not (np.all(np.isfinite(here)) and np.all(np.isfinite(target)) and math.isfinite(heading_rad)):
-        raise PlannerInputError(f"start pose ({x_m!r}, {y_m!r}, {heading_rad!r}) and next waypoint "
-                                f"{next_xy_m!r}: all must be finite")
+    if not (
+        np.all(np.isfinite(here)) and np.all(np.isfinite(target)) and math.isfinite(heading_rad)
+    ):
+        raise PlannerInputError(
+            f"start pose ({x_m!r}, {y_m!r}, {heading_rad!r}) and next waypoint "
+            f"{next_xy_m!r}: all must be finite"
+        )
     none = np.zeros((0, 2))
 
     def bearing(frm: np.ndarray) -> float:
@@ -67,12 +76,17 @@ def start_corners(x_m: float, y_m: float, heading_rad: float, next_xy_m: np.ndar
     for _ in range(_ITERATIONS):
         k = max(1, math.ceil(abs(eps) / MAX_CORNER_RAD - 1e-9))
         step = eps / k
-        t = float(tangent_length_m(np.array([abs(step)]), lim.speed_mps, lim.lateral_accel_mps2,
-                                   lim.yaw_accel_radps2)[0])
+        t = float(
+            tangent_length_m(
+                np.array([abs(step)]), lim.speed_mps, lim.lateral_accel_mps2, lim.yaw_accel_radps2
+            )[0]
+        )
         corners = np.empty((k, 2))
         p, h = here, heading_rad
         for i in range(k):
-            p = p + (t + MARGIN_M if i == 0 else 2 * t + MARGIN_M) * np.array([math.cos(h), math.sin(h)])
+            p = p + (t + MARGIN_M if i == 0 else 2 * t + MARGIN_M) * np.array(
+                [math.cos(h), math.sin(h)]
+            )
             corners[i] = p
             h += step
         new = float(wrap_angle(bearing(corners[-1]) - heading_rad))
@@ -90,8 +104,9 @@ def start_corners(x_m: float, y_m: float, heading_rad: float, next_xy_m: np.ndar
     return none
 
 
-def start_from_pose(waypoints_xy_m: np.ndarray, heading_rad: float,
-                    limits: VehicleLimits | None = None) -> np.ndarray:
+def start_from_pose(
+    waypoints_xy_m: np.ndarray, heading_rad: float, limits: VehicleLimits | None = None
+) -> np.ndarray:
     """``waypoints_xy_m`` (shape (N, 2), N >= 2; the first is the boat's position) with the
     :func:`start_corners` for a boat there heading ``heading_rad`` inserted after the first."""
     wps = np.asarray(waypoints_xy_m, float)

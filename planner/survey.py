@@ -28,15 +28,21 @@ def _as_polygon(polygon: Polygon | np.ndarray) -> Polygon:
     else:
         arr = np.asarray(polygon, dtype=float)
         if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3:
-            raise PlannerInputError(f"survey polygon must be (V >= 3, 2) vertices, got shape {arr.shape}")
+            raise PlannerInputError(
+                f"survey polygon must be (V >= 3, 2) vertices, got shape {arr.shape}"
+            )
         poly = Polygon(arr)
     if poly.is_empty or not poly.is_valid or poly.area <= 0:
-        raise PlannerInputError("survey polygon must be a valid polygon with positive area"
-                                + ("" if poly.is_empty else f" ({shapely.is_valid_reason(poly)})"))
+        raise PlannerInputError(
+            "survey polygon must be a valid polygon with positive area"
+            + ("" if poly.is_empty else f" ({shapely.is_valid_reason(poly)})")
+        )
     return poly
 
 
-def survey_lines(polygon: Polygon | np.ndarray, spacing_m: float, angle_rad: float = 0.0) -> np.ndarray:
+def survey_lines(
+    polygon: Polygon | np.ndarray, spacing_m: float, angle_rad: float = 0.0
+) -> np.ndarray:
     """Parallel survey lines clipped to a polygon.
 
     Parameters
@@ -71,7 +77,9 @@ def survey_lines(polygon: Polygon | np.ndarray, spacing_m: float, angle_rad: flo
     out: list[np.ndarray] = []
     for y in offsets:
         cut = rot.intersection(LineString([(xmin - pad, y), (xmax + pad, y)]))
-        pieces = [g for g in getattr(cut, "geoms", [cut]) if isinstance(g, LineString) and g.length > 0]
+        pieces = [
+            g for g in getattr(cut, "geoms", [cut]) if isinstance(g, LineString) and g.length > 0
+        ]
         for g in sorted(pieces, key=lambda g: min(c[0] for c in g.coords)):
             xs = [c[0] for c in g.coords]
             seg = LineString([(min(xs), y), (max(xs), y)])

@@ -88,7 +88,11 @@ class SurveyPlan:
 
     def owners(self) -> dict[str, tuple[int, int]]:
         """Line id → (vessel, position in that boat's order)."""
-        return {self.lines.ids[v.line]: (b.vessel, k) for b in self.boats for k, v in enumerate(b.visits)}
+        return {
+            self.lines.ids[v.line]: (b.vessel, k)
+            for b in self.boats
+            for k, v in enumerate(b.visits)
+        }
 
 
 def snake(lines: SurveyLines) -> list[Visit]:
@@ -122,7 +126,11 @@ def _costs(lines: SurveyLines, seq: list[Visit], run_out: float, transits: Trans
     entry, exit_ = line_ends(lines, np.array([v.forward for v in seq]), run_out, idx)
     line_m = lines.length_m[idx] + 2.0 * run_out
     # a join with no transit (water cut in two) costs as if very long, never inf - inf in the sums
-    join = np.minimum(transits.distance_m(exit_[:-1], entry[1:]), UNREACHABLE_M) if len(seq) > 1 else np.empty(0)
+    join = (
+        np.minimum(transits.distance_m(exit_[:-1], entry[1:]), UNREACHABLE_M)
+        if len(seq) > 1
+        else np.empty(0)
+    )
     for t in range(len(seq) - 1):
         a, b = seq[t], seq[t + 1]
         if merges_straight(lines, a.line, a.forward, b.line, b.forward, run_out):
@@ -143,7 +151,9 @@ def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: fl
     if not boats:
         raise PlannerInputError("allocate: needs at least one boat")
     if len({b.vessel for b in boats}) != len(boats):
-        raise PlannerInputError(f"allocate: vessel ids must be distinct, got {[b.vessel for b in boats]}")
+        raise PlannerInputError(
+            f"allocate: vessel ids must be distinct, got {[b.vessel for b in boats]}"
+        )
     if not len(lines):
         raise PlannerInputError("allocate: no lines to allocate")
     run_out = max(run_out_m(b.limits) for b in boats)
@@ -151,8 +161,12 @@ def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: fl
     c = _costs(lines, snake(lines), run_out, transits)
     k, n = len(c.seq), len(boats)
     starts = np.repeat(np.array([b.xy_m for b in boats], dtype=float), k, 0)
-    d_entry = np.minimum(transits.distance_m(starts, np.tile(c.entry, (n, 1))), UNREACHABLE_M).reshape(n, k)
-    d_exit = np.minimum(transits.distance_m(starts, np.tile(c.exit, (n, 1))), UNREACHABLE_M).reshape(n, k)
+    d_entry = np.minimum(
+        transits.distance_m(starts, np.tile(c.entry, (n, 1))), UNREACHABLE_M
+    ).reshape(n, k)
+    d_exit = np.minimum(
+        transits.distance_m(starts, np.tile(c.exit, (n, 1))), UNREACHABLE_M
+    ).reshape(n, k)
     return _Setup(run_out, transits, c, d_entry, d_exit)
 
 
@@ -202,7 +216,7 @@ def _blocks_to_visits(c: _Costs, lo: int, hi: int, d_entry: float, d_exit: float
     return list(block)
 
 
-def lower_bound_s(lines: SurveyLines, boats: list[Boat], setup: "_Setup") -> float:
+def lower_bound_s(lines: SurveyLines, boats: list[Boat], setup: _Setup) -> float:
     """``max(total work / N, the longest single line's share)``, s, at cruise speed.
 
     Total work: the length of every line, plus ``K - N`` times the shortest straight gap from a
@@ -223,14 +237,17 @@ def lower_bound_s(lines: SurveyLines, boats: list[Boat], setup: "_Setup") -> flo
     total = (float(length.sum()) + max(k - n, 0) * gap) / sum(b.limits.speed_mps for b in boats)
     speed = np.array([b.limits.speed_mps for b in boats])[:, None]
     starts = np.repeat(np.array([b.xy_m for b in boats], dtype=float), k, 0)
-    reach = np.minimum(setup.transits.distance_m(starts, np.tile(a_end, (n, 1))),
-                       setup.transits.distance_m(starts, np.tile(b_end, (n, 1)))).reshape(n, k)
+    reach = np.minimum(
+        setup.transits.distance_m(starts, np.tile(a_end, (n, 1))),
+        setup.transits.distance_m(starts, np.tile(b_end, (n, 1))),
+    ).reshape(n, k)
     single = (reach + length[None, :]) / speed
     return max(total, float(single.min(axis=0).max()))
 
 
-def _plan_blocks(lines: SurveyLines, boats: list[Boat], order: list[int], ends: list[int],
-                 st: _Setup) -> list[BoatPlan]:
+def _plan_blocks(
+    lines: SurveyLines, boats: list[Boat], order: list[int], ends: list[int], st: _Setup
+) -> list[BoatPlan]:
     c, d_entry, d_exit = st.costs, st.d_entry, st.d_exit
     out = []
     lo = 0
@@ -243,15 +260,31 @@ def _plan_blocks(lines: SurveyLines, boats: list[Boat], order: list[int], ends: 
         visits = _blocks_to_visits(c, lo, hi, d_entry[b, lo], d_exit[b, hi - 1])
         here = (boat.xy_m, boat.heading_rad, st.run_out)
         if on_line(lines, visits[-1], *here) and not on_line(lines, visits[0], *here):
-            visits = [Visit(v.line, not v.forward) for v in reversed(visits)]  # it is on the far end's line
+            visits = [
+                Visit(v.line, not v.forward) for v in reversed(visits)
+            ]  # it is on the far end's line
         try:
-            path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
-                                      st.transits, heading_rad=boat.heading_rad)
+            path, ts, te = plan_route(
+                lines,
+                visits,
+                np.asarray(boat.xy_m, float),
+                boat.limits,
+                st.run_out,
+                st.transits,
+                heading_rad=boat.heading_rad,
+            )
         except PlannerError:
             # the approach to this end does not fit the boat's turns from where it is: the other end
             visits = [Visit(v.line, not v.forward) for v in reversed(visits)]
-            path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
-                                      st.transits, heading_rad=boat.heading_rad)
+            path, ts, te = plan_route(
+                lines,
+                visits,
+                np.asarray(boat.xy_m, float),
+                boat.limits,
+                st.run_out,
+                st.transits,
+                heading_rad=boat.heading_rad,
+            )
         out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
         lo = hi
     return sorted(out, key=lambda p: p.vessel)
@@ -274,8 +307,15 @@ def _pins(lines: SurveyLines, boats: list[Boat], run_out: float) -> dict[int, Vi
         if boat.heading_rad is None:
             continue
         for i in range(len(lines)):
-            hit = next((Visit(i, f) for f in (True, False) if i not in taken
-                        and on_line(lines, Visit(i, f), boat.xy_m, boat.heading_rad, run_out)), None)
+            hit = next(
+                (
+                    Visit(i, f)
+                    for f in (True, False)
+                    if i not in taken
+                    and on_line(lines, Visit(i, f), boat.xy_m, boat.heading_rad, run_out)
+                ),
+                None,
+            )
             if hit is not None:
                 out[b] = hit
                 taken.add(i)
@@ -283,8 +323,14 @@ def _pins(lines: SurveyLines, boats: list[Boat], run_out: float) -> dict[int, Vi
     return out
 
 
-def _allocate_pinned(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float,
-                     compare_equal_split: bool, pins: dict[int, Visit]) -> SurveyPlan:
+def _allocate_pinned(
+    lines: SurveyLines,
+    boats: list[Boat],
+    water: Region,
+    clearance_m: float,
+    compare_equal_split: bool,
+    pins: dict[int, Visit],
+) -> SurveyPlan:
     """Each pinned boat finishes its line first (it is on it): the rest is allocated to every boat
     from where it will be free (a pinned boat: its line's run-out, ``busy_s`` later)."""
     run_out = run_out_m_of(boats)
@@ -296,28 +342,59 @@ def _allocate_pinned(lines: SurveyLines, boats: list[Boat], water: Region, clear
             continue
         _, exit_ = line_ends(lines, pins[b].forward, run_out, np.array([pins[b].line]))
         left_m = float(np.hypot(*(exit_[0] - np.asarray(boat.xy_m, float))))
-        shifted.append(Boat(boat.vessel, (float(exit_[0, 0]), float(exit_[0, 1])), boat.limits, None,
-                            boat.busy_s + left_m / boat.limits.speed_mps))
-    sub = allocate(lines.subset(rest), shifted, water, clearance_m, compare_equal_split) if rest else None
+        shifted.append(
+            Boat(
+                boat.vessel,
+                (float(exit_[0, 0]), float(exit_[0, 1])),
+                boat.limits,
+                None,
+                boat.busy_s + left_m / boat.limits.speed_mps,
+            )
+        )
+    sub = (
+        allocate(lines.subset(rest), shifted, water, clearance_m, compare_equal_split)
+        if rest
+        else None
+    )
     st = _setup(lines, boats, water, clearance_m)
     out = []
     for b, boat in enumerate(boats):
-        tail = [] if sub is None else [Visit(rest[v.line], v.forward)
-                                       for v in next(p for p in sub.boats if p.vessel == boat.vessel).visits]
+        tail = (
+            []
+            if sub is None
+            else [
+                Visit(rest[v.line], v.forward)
+                for v in next(p for p in sub.boats if p.vessel == boat.vessel).visits
+            ]
+        )
         visits = ([pins[b]] if b in pins else []) + tail
         if not visits:
             out.append(BoatPlan(boat.vessel, (), None, np.empty(0), np.empty(0)))
             continue
-        path, ts, te = plan_route(lines, visits, np.asarray(boat.xy_m, float), boat.limits, st.run_out,
-                                  st.transits, heading_rad=boat.heading_rad)
+        path, ts, te = plan_route(
+            lines,
+            visits,
+            np.asarray(boat.xy_m, float),
+            boat.limits,
+            st.run_out,
+            st.transits,
+            heading_rad=boat.heading_rad,
+        )
         out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
     bound = lower_bound_s(lines, boats, st)
     span = max(p.duration_s for p in out)
-    return SurveyPlan(lines, tuple(out), run_out, bound, sub.equal_split_s if sub else span, "balanced, pinned")
+    return SurveyPlan(
+        lines, tuple(out), run_out, bound, sub.equal_split_s if sub else span, "balanced, pinned"
+    )
 
 
-def allocate(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float = 2.0,
-             compare_equal_split: bool = True) -> SurveyPlan:
+def allocate(
+    lines: SurveyLines,
+    boats: list[Boat],
+    water: Region,
+    clearance_m: float = 2.0,
+    compare_equal_split: bool = True,
+) -> SurveyPlan:
     """Allocate ``lines`` to ``boats`` by makespan and plan every boat's route (see the module docstring).
 
     Parameters
@@ -334,8 +411,11 @@ def allocate(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: 
     pins = _pins(lines, boats, run_out_m_of(boats))
     if pins:
         return _allocate_pinned(lines, boats, water, clearance_m, compare_equal_split, pins)
-    block = [_block_cost(st.costs, st.d_entry[b], st.d_exit[b], boats[b].limits.speed_mps) + boats[b].busy_s
-             for b in range(len(boats))]
+    block = [
+        _block_cost(st.costs, st.d_entry[b], st.d_exit[b], boats[b].limits.speed_mps)
+        + boats[b].busy_s
+        for b in range(len(boats))
+    ]
     first = _across(boats, lines.heading_rad)
     best = None
     for order in (first, first[::-1]):
@@ -355,16 +435,27 @@ def allocate(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: 
     return SurveyPlan(lines, tuple(balanced), st.run_out, bound, equal_span, "balanced")
 
 
-def equal_split(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float = 2.0) -> SurveyPlan:
+def equal_split(
+    lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float = 2.0
+) -> SurveyPlan:
     """JaiaBot's split: ``numLanes / numBots`` consecutive lines per boat, in the boats' order across."""
     st = _setup(lines, boats, water, clearance_m)
-    plans = _plan_blocks(lines, boats, _across(boats, lines.heading_rad),
-                         _equal_ends(len(st.costs.seq), len(boats)), st)
+    plans = _plan_blocks(
+        lines,
+        boats,
+        _across(boats, lines.heading_rad),
+        _equal_ends(len(st.costs.seq), len(boats)),
+        st,
+    )
     span = max(b.duration_s for b in plans)
-    return SurveyPlan(lines, tuple(plans), st.run_out, lower_bound_s(lines, boats, st), span, "equal split")
+    return SurveyPlan(
+        lines, tuple(plans), st.run_out, lower_bound_s(lines, boats, st), span, "equal split"
+    )
 
 
-def start_positions(area: Region, water: Region, n: int, offset_m: float) -> list[tuple[float, float]]:
+def start_positions(
+    area: Region, water: Region, n: int, offset_m: float
+) -> list[tuple[float, float]]:
     """``n`` start points spread along a ring ``offset_m`` outside the area, in the water (local, m):
     where boats wait for a survey when nothing says where they are."""
     ring = area.buffer(offset_m).exterior.intersection(water.buffer(-0.25 * offset_m))
@@ -373,7 +464,19 @@ def start_positions(area: Region, water: Region, n: int, offset_m: float) -> lis
         c = area.representative_point()
         return [(c.x, c.y)] * n
     ring = max(parts, key=lambda g: g.length)
-    return [tuple(ring.interpolate(0.05 + 0.9 * k / max(n - 1, 1), normalized=True).coords[0]) for k in range(n)]
+    return [
+        tuple(ring.interpolate(0.05 + 0.9 * k / max(n - 1, 1), normalized=True).coords[0])
+        for k in range(n)
+    ]
 
 
-__all__ = ["Boat", "BoatPlan", "start_positions", "SurveyPlan", "allocate", "equal_split", "lower_bound_s", "snake"]
+__all__ = [
+    "Boat",
+    "BoatPlan",
+    "SurveyPlan",
+    "allocate",
+    "equal_split",
+    "lower_bound_s",
+    "snake",
+    "start_positions",
+]

@@ -57,14 +57,20 @@ def line_spacing_m(swath_m: float, overlap: float) -> float:
 def run_out_m(limits: VehicleLimits) -> float:
     """Straight run before and after every line, m: the tangent of a 90° turn at cruise + 1 m,
     so the turn onto a line from its neighbour ends before the line starts."""
-    shape = turn_shape(np.array([0.5 * math.pi]), limits.speed_mps, limits.lateral_accel_mps2,
-                       limits.yaw_accel_radps2)
+    shape = turn_shape(
+        np.array([0.5 * math.pi]),
+        limits.speed_mps,
+        limits.lateral_accel_mps2,
+        limits.yaw_accel_radps2,
+    )
     return float(shape.tangent_m[0]) + 1.0
 
 
 def _check_region(region: object, what: str) -> Region:
     if not isinstance(region, (Polygon, MultiPolygon)):
-        raise PlannerInputError(f"{what} must be a shapely Polygon or MultiPolygon, got {type(region).__name__}")
+        raise PlannerInputError(
+            f"{what} must be a shapely Polygon or MultiPolygon, got {type(region).__name__}"
+        )
     if region.is_empty or region.area <= 0 or not region.is_valid:
         reason = "" if region.is_empty else f" ({shapely.is_valid_reason(region)})"
         raise PlannerInputError(f"{what} must be a valid polygon with positive area{reason}")
@@ -124,11 +130,17 @@ class SurveyLines:
         d = self.xy_m[:, 1] - self.xy_m[:, 0]
         return np.hypot(d[:, 0], d[:, 1])
 
-    def subset(self, index) -> "SurveyLines":
+    def subset(self, index) -> SurveyLines:
         """The lines at positions ``index`` (in that order)."""
         idx = np.asarray(index, dtype=int)
-        return SurveyLines(tuple(self.ids[i] for i in idx.tolist()), self.xy_m[idx], self.row[idx], self.swath_m,
-                           self.spacing_m, self.heading_rad)
+        return SurveyLines(
+            tuple(self.ids[i] for i in idx.tolist()),
+            self.xy_m[idx],
+            self.row[idx],
+            self.swath_m,
+            self.spacing_m,
+            self.heading_rad,
+        )
 
     def index(self) -> dict[str, int]:
         """Line id → position in :attr:`ids`."""
@@ -141,9 +153,15 @@ def _row_id(row: float, piece: int) -> str:
     return base + ("" if piece == 0 else chr(ord("a") + piece % 26) * (1 + piece // 26))
 
 
-def plan_lines(area: Region, swath_m: float, overlap: float = 0.1, heading_rad: float | None = None,
-               water: Region | None = None, limits: VehicleLimits | None = None,
-               clearance_m: float = 2.0) -> SurveyLines:
+def plan_lines(
+    area: Region,
+    swath_m: float,
+    overlap: float = 0.1,
+    heading_rad: float | None = None,
+    water: Region | None = None,
+    limits: VehicleLimits | None = None,
+    clearance_m: float = 2.0,
+) -> SurveyLines:
     """Survey lines covering ``area`` (local frame, m), clipped to the sailable water.
 
     Parameters
@@ -199,8 +217,10 @@ def plan_lines(area: Region, swath_m: float, overlap: float = 0.1, heading_rad: 
         piece = piece + 1 if k and segs[k - 1][3] == q[3] else 0
         ids.append(_row_id(q[3], piece))
     if not segs:
-        raise PlannerInputError(f"the area yields no survey line at spacing {spacing:g} m inside the sailable "
-                                f"water (the water shrunk by {margin:.1f} m)")
+        raise PlannerInputError(
+            f"the area yields no survey line at spacing {spacing:g} m inside the sailable "
+            f"water (the water shrunk by {margin:.1f} m)"
+        )
     a = np.asarray(segs)
     rows = a[:, 3]
     xs = np.stack([a[:, 0], a[:, 1]], axis=1)
@@ -210,8 +230,9 @@ def plan_lines(area: Region, swath_m: float, overlap: float = 0.1, heading_rad: 
     return SurveyLines(tuple(ids), xy, rows, float(swath_m), spacing, theta)
 
 
-def _strip_lines(rot: Region, rot_sail: Region, offsets: np.ndarray, spacing: float,
-                 rows: np.ndarray) -> list[tuple[float, float, float, float]]:
+def _strip_lines(
+    rot: Region, rot_sail: Region, offsets: np.ndarray, spacing: float, rows: np.ndarray
+) -> list[tuple[float, float, float, float]]:
     """``(x0, x1, y, row)`` of the lines of strips centred on ``offsets`` (rotated frame: lines
     along +x): one per connected piece of each strip of ``rot``, over its x-extent, cut to
     ``rot_sail``."""
@@ -219,16 +240,30 @@ def _strip_lines(rot: Region, rot_sail: Region, offsets: np.ndarray, spacing: fl
     out = []
     for y, row in zip(offsets.tolist(), rows.tolist()):
         strip = rot.intersection(box(xmin - 1.0, y - 0.5 * spacing, xmax + 1.0, y + 0.5 * spacing))
-        spans = sorted((g.bounds[0], g.bounds[2]) for g in getattr(strip, "geoms", [strip])
-                       if isinstance(g, Polygon) and g.area > 0)
+        spans = sorted(
+            (g.bounds[0], g.bounds[2])
+            for g in getattr(strip, "geoms", [strip])
+            if isinstance(g, Polygon) and g.area > 0
+        )
         pieces: set[tuple[float, float]] = set()
         for x0, x1 in spans:
             cut = rot_sail.intersection(LineString([(x0, y), (x1, y)]))
-            pieces |= {(g.bounds[0], g.bounds[2]) for g in getattr(cut, "geoms", [cut])
-                       if isinstance(g, LineString) and g.length >= MIN_LINE_M}
+            pieces |= {
+                (g.bounds[0], g.bounds[2])
+                for g in getattr(cut, "geoms", [cut])
+                if isinstance(g, LineString) and g.length >= MIN_LINE_M
+            }
         out += [(x0, x1, y, row) for x0, x1 in sorted(pieces)]
     return out
 
 
-__all__ = ["MIN_LINE_M", "Region", "SurveyLines", "line_spacing_m", "min_width_heading_rad", "plan_lines",
-           "run_out_m", "swath_from_depth_m"]
+__all__ = [
+    "MIN_LINE_M",
+    "Region",
+    "SurveyLines",
+    "line_spacing_m",
+    "min_width_heading_rad",
+    "plan_lines",
+    "run_out_m",
+    "swath_from_depth_m",
+]

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely import affinity
 from shapely.geometry import LineString, Polygon, box
 from shapely.ops import unary_union
-from shapely import affinity
 
 from planner.survey_area import Region, SurveyLines
 
@@ -44,8 +44,12 @@ def track_curvature_1pm(xy_m: np.ndarray, baseline_m: float = 15.0) -> np.ndarra
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
 
     def at(offset: float) -> np.ndarray:
-        return np.clip(np.searchsorted(s, s + offset, side="left" if offset > 0 else "right")
-                       - (0 if offset > 0 else 1), 0, n - 1)
+        return np.clip(
+            np.searchsorted(s, s + offset, side="left" if offset > 0 else "right")
+            - (0 if offset > 0 else 1),
+            0,
+            n - 1,
+        )
 
     def bend(i0: np.ndarray, i1: np.ndarray, i2: np.ndarray) -> np.ndarray:
         d1, d2 = xy[i1] - xy[i0], xy[i2] - xy[i1]
@@ -60,8 +64,12 @@ def track_curvature_1pm(xy_m: np.ndarray, baseline_m: float = 15.0) -> np.ndarra
     return np.minimum(behind, ahead)
 
 
-def swath_footprint(xy_m: np.ndarray, swath_m: float, curvature_1pm: np.ndarray | None = None,
-                    max_curvature_1pm: float = MAX_CURVATURE_1PM) -> Region | Polygon:
+def swath_footprint(
+    xy_m: np.ndarray,
+    swath_m: float,
+    curvature_1pm: np.ndarray | None = None,
+    max_curvature_1pm: float = MAX_CURVATURE_1PM,
+) -> Region | Polygon:
     """Union of the swath bands along the straight runs of a track (local frame, m).
 
     Parameters
@@ -76,7 +84,11 @@ def swath_footprint(xy_m: np.ndarray, swath_m: float, curvature_1pm: np.ndarray 
     xy = np.asarray(xy_m, float)
     if len(xy) < 2:
         return Polygon()
-    k = track_curvature_1pm(xy) if curvature_1pm is None else np.abs(np.asarray(curvature_1pm, float))
+    k = (
+        track_curvature_1pm(xy)
+        if curvature_1pm is None
+        else np.abs(np.asarray(curvature_1pm, float))
+    )
     ok = k <= max_curvature_1pm
     # a step with one straight end counts: the turn beyond it has barely begun (the samples are
     # metres apart, a clothoid leaves the line by sigma s^3 / 6: centimetres)
@@ -87,14 +99,17 @@ def swath_footprint(xy_m: np.ndarray, swath_m: float, curvature_1pm: np.ndarray 
         if good and start is None:
             start = t
         elif not good and start is not None:
-            pts = xy[start:t + 1]
+            pts = xy[start : t + 1]
             if len(pts) >= 2 and np.hypot(*(pts[-1] - pts[0])) > 1e-6:
                 runs.append(LineString(pts))
             start = None
     if not runs:
         return Polygon()
-    return unary_union(shapely.buffer(np.array(runs, dtype=object), 0.5 * swath_m, cap_style="flat",
-                                      join_style="round"))
+    return unary_union(
+        shapely.buffer(
+            np.array(runs, dtype=object), 0.5 * swath_m, cap_style="flat", join_style="round"
+        )
+    )
 
 
 def coverage_fraction(area: Region, footprint: Region | Polygon) -> float:
@@ -105,12 +120,14 @@ def coverage_fraction(area: Region, footprint: Region | Polygon) -> float:
 def line_cells(lines: SurveyLines, area: Region) -> list[Region | Polygon]:
     """Each line's cell: the band ``spacing_m`` wide centred on it, over its length, cut to ``area``."""
     out = []
-    for (a, b) in lines.xy_m:
+    for a, b in lines.xy_m:
         d = b - a
         length = float(np.hypot(*d))
         ang = math.atan2(d[1], d[0])
         rect = box(0.0, -0.5 * lines.spacing_m, length, 0.5 * lines.spacing_m)
-        cell = affinity.translate(affinity.rotate(rect, ang, origin=(0.0, 0.0), use_radians=True), a[0], a[1])
+        cell = affinity.translate(
+            affinity.rotate(rect, ang, origin=(0.0, 0.0), use_radians=True), a[0], a[1]
+        )
         out.append(cell.intersection(area))
     return out
 
@@ -134,8 +151,13 @@ class LineCoverage:
     holiday_m2: float
 
 
-def line_coverage(lines: SurveyLines, cells: list, footprint: Region | Polygon,
-                  min_holiday_m2: float = MIN_HOLIDAY_M2, indices: list[int] | None = None) -> list[LineCoverage]:
+def line_coverage(
+    lines: SurveyLines,
+    cells: list,
+    footprint: Region | Polygon,
+    min_holiday_m2: float = MIN_HOLIDAY_M2,
+    indices: list[int] | None = None,
+) -> list[LineCoverage]:
     """Coverage of each line's cell (of ``indices``, default all) by ``footprint``."""
     out = []
     for i in range(len(lines)) if indices is None else indices:
@@ -144,7 +166,11 @@ def line_coverage(lines: SurveyLines, cells: list, footprint: Region | Polygon,
             out.append(LineCoverage(1.0, (), 0.0))
             continue
         gap = cell.difference(footprint)
-        parts = [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_holiday_m2]
+        parts = [
+            g
+            for g in getattr(gap, "geoms", [gap])
+            if isinstance(g, Polygon) and g.area > min_holiday_m2
+        ]
         a, b = lines.xy_m[i]
         d = b - a
         length = float(np.hypot(*d))
@@ -165,11 +191,16 @@ def line_coverage(lines: SurveyLines, cells: list, footprint: Region | Polygon,
     return out
 
 
-def holiday_polygons(area: Region, footprint: Region | Polygon,
-                     min_holiday_m2: float = MIN_HOLIDAY_M2) -> list[Polygon]:
+def holiday_polygons(
+    area: Region, footprint: Region | Polygon, min_holiday_m2: float = MIN_HOLIDAY_M2
+) -> list[Polygon]:
     """The parts of ``area`` the footprint misses, larger than ``min_holiday_m2``."""
     gap = area.difference(footprint)
-    return [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_holiday_m2]
+    return [
+        g
+        for g in getattr(gap, "geoms", [gap])
+        if isinstance(g, Polygon) and g.area > min_holiday_m2
+    ]
 
 
 #: :func:`cross_track_stats` counts a track sample as sailing the line when the track there runs
@@ -177,8 +208,12 @@ def holiday_polygons(area: Region, footprint: Region | Polygon,
 ALONG_LINE_RAD = float(np.radians(25.0))
 
 
-def cross_track_stats(line_xy_m: np.ndarray, track_xy_m: np.ndarray, half_width_m: float,
-                      max_off_rad: float = ALONG_LINE_RAD) -> dict[str, float]:
+def cross_track_stats(
+    line_xy_m: np.ndarray,
+    track_xy_m: np.ndarray,
+    half_width_m: float,
+    max_off_rad: float = ALONG_LINE_RAD,
+) -> dict[str, float]:
     """Signed cross-track distance (left of the line positive, m) of the track samples sailing a
     line (within ``half_width_m`` of it, between its ends, the track running within
     ``max_off_rad`` of its direction either way): count, mean, rms, largest absolute.
@@ -201,9 +236,24 @@ def cross_track_stats(line_xy_m: np.ndarray, track_xy_m: np.ndarray, half_width_
     if not m.any():
         return {"n": 0, "mean_m": 0.0, "rms_m": 0.0, "max_m": 0.0}
     x = c[m]
-    return {"n": int(m.sum()), "mean_m": float(x.mean()), "rms_m": float(np.sqrt(np.mean(x * x))),
-            "max_m": float(np.abs(x).max())}
+    return {
+        "n": int(m.sum()),
+        "mean_m": float(x.mean()),
+        "rms_m": float(np.sqrt(np.mean(x * x))),
+        "max_m": float(np.abs(x).max()),
+    }
 
 
-__all__ = ["ALONG_LINE_RAD", "LineCoverage", "MAX_CURVATURE_1PM", "MIN_HOLIDAY_M2", "coverage_fraction", "cross_track_stats",
-           "holiday_polygons", "line_cells", "line_coverage", "swath_footprint", "track_curvature_1pm"]
+__all__ = [
+    "ALONG_LINE_RAD",
+    "MAX_CURVATURE_1PM",
+    "MIN_HOLIDAY_M2",
+    "LineCoverage",
+    "coverage_fraction",
+    "cross_track_stats",
+    "holiday_polygons",
+    "line_cells",
+    "line_coverage",
+    "swath_footprint",
+    "track_curvature_1pm",
+]

@@ -59,7 +59,9 @@ def _read_json(f: OpenedFile) -> Any:
     try:
         return json.loads(f.text)
     except json.JSONDecodeError as exc:
-        raise MissionFileError(f"{f.label}: line {exc.lineno} column {exc.colno}: {exc.msg}") from exc
+        raise MissionFileError(
+            f"{f.label}: line {exc.lineno} column {exc.colno}: {exc.msg}"
+        ) from exc
 
 
 def _lonlat_centre(doc: Any) -> GeoOrigin:
@@ -84,7 +86,9 @@ def _lonlat_centre(doc: Any) -> GeoOrigin:
     return GeoOrigin(float(0.5 * (lo[1] + hi[1])), float(0.5 * (lo[0] + hi[0])))
 
 
-def load_area(path: str | Path, origin: GeoOrigin | None = None, files: FileAccess = TRUSTED) -> SurveyArea:
+def load_area(
+    path: str | Path, origin: GeoOrigin | None = None, files: FileAccess = TRUSTED
+) -> SurveyArea:
     """Read an area file or bundled area (see the module docstring) into the local frame at ``origin``."""
     opened = files.read(path, "area", BUNDLED_AREAS)
     p = opened.label
@@ -97,23 +101,32 @@ def load_area(path: str | Path, origin: GeoOrigin | None = None, files: FileAcce
             try:
                 origin = GeoOrigin(float(o["lat_deg"]), float(o["lon_deg"]))
             except (KeyError, TypeError, ValueError, PlannerError) as exc:
-                raise MissionFileError(f"{p}: origin must be {{'lat_deg': ..., 'lon_deg': ...}}: {exc}") from exc
+                raise MissionFileError(
+                    f"{p}: origin must be {{'lat_deg': ..., 'lon_deg': ...}}: {exc}"
+                ) from exc
         else:
             origin = _lonlat_centre(doc)
-    feats = doc["features"] if doc.get("type") == "FeatureCollection" and isinstance(doc.get("features"), list) \
+    feats = (
+        doc["features"]
+        if doc.get("type") == "FeatureCollection" and isinstance(doc.get("features"), list)
         else [doc]
+    )
     parts: dict[str, list] = {"area": [], "water": [], "exclude": []}
     for i, f in enumerate(feats):
         role = (f.get("properties") or {}).get("role", "area") if isinstance(f, dict) else "area"
         if role not in parts:
-            raise MissionFileError(f"{p}: features[{i}]: role {role!r} must be one of {sorted(parts)}")
+            raise MissionFileError(
+                f"{p}: features[{i}]: role {role!r} must be one of {sorted(parts)}"
+            )
         parts[role].append(geofence_from_geojson(f, origin, f"{p} features[{i}]"))
     if not parts["area"]:
         raise MissionFileError(f"{p}: no area feature (role 'area', the default)")
     area = unary_union(parts["area"])
     water = unary_union(parts["water"]) if parts["water"] else None
     if isinstance(doc.get("water_file"), str):
-        w = files.read(doc["water_file"], "area", base=opened.path.parent)  # relative to the area file
+        w = files.read(
+            doc["water_file"], "area", base=opened.path.parent
+        )  # relative to the area file
         fence = geofence_from_text(w.text, origin, w.label)
         water = fence if water is None else water.union(fence)
     if water is None:
@@ -124,7 +137,11 @@ def load_area(path: str | Path, origin: GeoOrigin | None = None, files: FileAcce
     area = area.intersection(water)
     if area.is_empty or area.area <= 0:
         raise MissionFileError(f"{p}: the area has no part inside the water")
-    name = str((feats[0].get("properties") or {}).get("name", "")) if isinstance(feats[0], dict) else ""
+    name = (
+        str((feats[0].get("properties") or {}).get("name", ""))
+        if isinstance(feats[0], dict)
+        else ""
+    )
     return SurveyArea(origin, area, water, name, str(opened.path))
 
 
@@ -133,7 +150,9 @@ def _line_id(value: Any, where: str, seen: set[str]) -> str:
         raise MissionFileError(f"{where}: line_id = {value!r} must be a string or an integer")
     lid = str(value).strip()
     if not lid or len(lid) > MAX_LINE_ID or any(c in lid for c in ",\n\r\0"):
-        raise MissionFileError(f"{where}: line_id = {value!r} must be 1..{MAX_LINE_ID} characters, no comma")
+        raise MissionFileError(
+            f"{where}: line_id = {value!r} must be 1..{MAX_LINE_ID} characters, no comma"
+        )
     if lid in seen:
         raise MissionFileError(f"{where}: line_id {lid!r} given twice")
     seen.add(lid)
@@ -151,8 +170,13 @@ def _degrees(values: list[Any], where: str) -> np.ndarray:
     return arr
 
 
-def import_run_lines(path: str | Path, origin: GeoOrigin, swath_m: float, overlap: float = 0.1,
-                     files: FileAccess = TRUSTED) -> SurveyLines:
+def import_run_lines(
+    path: str | Path,
+    origin: GeoOrigin,
+    swath_m: float,
+    overlap: float = 0.1,
+    files: FileAccess = TRUSTED,
+) -> SurveyLines:
     """Run-lines from a GeoJSON or CSV file (see the module docstring), in the local frame at ``origin``."""
     f = files.read(path, "lines")
     p = f.label
@@ -168,7 +192,9 @@ def import_run_lines(path: str | Path, origin: GeoOrigin, swath_m: float, overla
                 continue
             where = f"{p} row {n}"
             if len(row) != len(CSV_HEADER):
-                raise MissionFileError(f"{where}: expected {len(CSV_HEADER)} fields, got {len(row)}")
+                raise MissionFileError(
+                    f"{where}: expected {len(CSV_HEADER)} fields, got {len(row)}"
+                )
             ids.append(_line_id(row[0], where, seen))
             ends.append(_degrees([[row[1], row[2]], [row[3], row[4]]], where))
     else:
@@ -201,7 +227,9 @@ def import_run_lines(path: str | Path, origin: GeoOrigin, swath_m: float, overla
     if (np.hypot(d[:, 0], d[:, 1]) < 1e-3).any():
         k = int(np.argmin(np.hypot(d[:, 0], d[:, 1])))
         raise MissionFileError(f"{p}: run-line {ids[k]!r} has no length")
-    heading = float(np.mod(math.atan2(*np.mean(np.where((d[:, :1] < 0), -d, d), axis=0)[::-1]), math.pi))
+    heading = float(
+        np.mod(math.atan2(*np.mean(np.where((d[:, :1] < 0), -d, d), axis=0)[::-1]), math.pi)
+    )
     try:
         spacing = line_spacing_m(swath_m, overlap)
     except PlannerError as exc:
@@ -229,20 +257,48 @@ def write_plan(plan: Any, origin: GeoOrigin, out_dir: str | Path) -> list[Path]:
         feats = []
         if b.path is not None:
             lat, lon = to_geodetic(b.path.x_m, b.path.y_m, origin)
-            feats.append({"type": "Feature", "properties": {"kind": "path", "boat": b.vessel,
-                                                           "length_m": round(b.length_m, 1),
-                                                           "duration_s": round(b.duration_s, 1)},
-                          "geometry": {"type": "LineString",
-                                       "coordinates": np.round(np.column_stack([lon, lat]), 7).tolist()}})
+            feats.append(
+                {
+                    "type": "Feature",
+                    "properties": {
+                        "kind": "path",
+                        "boat": b.vessel,
+                        "length_m": round(b.length_m, 1),
+                        "duration_s": round(b.duration_s, 1),
+                    },
+                    "geometry": {
+                        "type": "LineString",
+                        "coordinates": np.round(np.column_stack([lon, lat]), 7).tolist(),
+                    },
+                }
+            )
         for k, v in enumerate(b.visits):
-            a, z = (deg[v.line, 0], deg[v.line, 1]) if v.forward else (deg[v.line, 1], deg[v.line, 0])
+            a, z = (
+                (deg[v.line, 0], deg[v.line, 1]) if v.forward else (deg[v.line, 1], deg[v.line, 0])
+            )
             lid = plan.lines.ids[v.line]
-            feats.append({"type": "Feature", "properties": {"kind": "line", "line_id": lid, "boat": b.vessel,
-                                                           "order": k, "eta_s": round(float(b.t_end_s[k]), 1)},
-                          "geometry": {"type": "LineString", "coordinates": [
-                              [round(float(a[1]), 7), round(float(a[0]), 7)],
-                              [round(float(z[1]), 7), round(float(z[0]), 7)]]}})
-            rows.append((lid, b.vessel, k, round(float(length[v.line]), 1), round(float(b.t_end_s[k]), 1)))
+            feats.append(
+                {
+                    "type": "Feature",
+                    "properties": {
+                        "kind": "line",
+                        "line_id": lid,
+                        "boat": b.vessel,
+                        "order": k,
+                        "eta_s": round(float(b.t_end_s[k]), 1),
+                    },
+                    "geometry": {
+                        "type": "LineString",
+                        "coordinates": [
+                            [round(float(a[1]), 7), round(float(a[0]), 7)],
+                            [round(float(z[1]), 7), round(float(z[0]), 7)],
+                        ],
+                    },
+                }
+            )
+            rows.append(
+                (lid, b.vessel, k, round(float(length[v.line]), 1), round(float(b.t_end_s[k]), 1))
+            )
         f = out / f"boat_{b.vessel}.geojson"
         f.write_text(json.dumps({"type": "FeatureCollection", "features": feats}), encoding="utf-8")
         files.append(f)
@@ -255,5 +311,13 @@ def write_plan(plan: Any, origin: GeoOrigin, out_dir: str | Path) -> list[Path]:
     return files
 
 
-__all__ = ["BUNDLED_AREAS", "CSV_HEADER", "SurveyArea", "import_run_lines", "lines_geodetic", "load_area",
-           "resolve_area", "write_plan"]
+__all__ = [
+    "BUNDLED_AREAS",
+    "CSV_HEADER",
+    "SurveyArea",
+    "import_run_lines",
+    "lines_geodetic",
+    "load_area",
+    "resolve_area",
+    "write_plan",
+]

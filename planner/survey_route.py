@@ -60,7 +60,9 @@ class Transits:
         # Coarse: the nodes may move inwards by up to half the margin, and legs between them stay
         # long enough for the turns at both ends.
         tol = max(1.0, 0.5 * margin_m)
-        nodes = np.concatenate(_rings(inner.simplify(tol))) if not inner.is_empty else np.empty((0, 2))
+        nodes = (
+            np.concatenate(_rings(inner.simplify(tol))) if not inner.is_empty else np.empty((0, 2))
+        )
         while len(nodes) > MAX_NODES:
             tol *= 2.0
             nodes = np.concatenate(_rings(inner.simplify(tol)))
@@ -76,7 +78,9 @@ class Transits:
             w[i[vis], j[vis]] = d[vis]
             w[j[vis], i[vis]] = d[vis]
             np.fill_diagonal(w, 0.0)
-            self._dist, self._pred = shortest_path(w, method="D", directed=False, return_predecessors=True)
+            self._dist, self._pred = shortest_path(
+                w, method="D", directed=False, return_predecessors=True
+            )
 
     def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Whether each straight segment ``a[k] → b[k]`` stays inside the water, shape (K,)."""
@@ -128,13 +132,16 @@ class Transits:
             return np.empty((0, 2))
         dist, chain = self._via_nodes(p, q)
         if not math.isfinite(dist):
-            raise PlannerGeometryError(f"no transit inside the water from ({p[0]:.1f}, {p[1]:.1f}) m "
-                                       f"to ({q[0]:.1f}, {q[1]:.1f}) m")
+            raise PlannerGeometryError(
+                f"no transit inside the water from ({p[0]:.1f}, {p[1]:.1f}) m "
+                f"to ({q[0]:.1f}, {q[1]:.1f}) m"
+            )
         return self.nodes[chain]
 
 
-def line_ends(lines: SurveyLines, forward: np.ndarray, run_out: float,
-              index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def line_ends(
+    lines: SurveyLines, forward: np.ndarray, run_out: float, index: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Run-in and run-out points of lines ``index`` (default all) sailed forwards (start → end)
     or backwards (``forward`` per line of ``index``), shape (len(index), 2) each."""
     xy = lines.xy_m if index is None else lines.xy_m[np.atleast_1d(index)]
@@ -170,8 +177,9 @@ class Visit:
     forward: bool
 
 
-def _square_ends(exit_: np.ndarray, entry: np.ndarray, d_next: np.ndarray, d_prev: np.ndarray,
-                 transits: Transits) -> tuple[np.ndarray, np.ndarray]:
+def _square_ends(
+    exit_: np.ndarray, entry: np.ndarray, d_next: np.ndarray, d_prev: np.ndarray, transits: Transits
+) -> tuple[np.ndarray, np.ndarray]:
     """Lengthen a run-out or the next run-in so that a join between antiparallel lines is square.
 
     Neighbouring lines of a slanted shore end at different places along the sweep; a diagonal
@@ -201,13 +209,21 @@ def _fits(chain: np.ndarray, limits: VehicleLimits) -> bool:
     eps = np.abs(np.angle(np.exp(1j * np.diff(th))))
     if (eps > math.pi - 1e-6).any():
         return False
-    t = turn_shape(eps, limits.min_speed_mps, limits.lateral_accel_mps2, limits.yaw_accel_radps2).tangent_m
+    t = turn_shape(
+        eps, limits.min_speed_mps, limits.lateral_accel_mps2, limits.yaw_accel_radps2
+    ).tangent_m
     need = np.concatenate([[0.0], t]) + np.concatenate([t, [0.0]])
     return bool((need <= ell + 1e-9).all())
 
 
-def _approach(p: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, transits: Transits,
-              limits: VehicleLimits) -> list | None:
+def _approach(
+    p: np.ndarray,
+    entry: np.ndarray,
+    d: np.ndarray,
+    run_out: float,
+    transits: Transits,
+    limits: VehicleLimits,
+) -> list | None:
     """Side points before a run-in the boat cannot turn onto from where it comes (it would head
     back against the line, or is too close): the first of a few candidates off to either side
     whose turns fit their legs and that stay in the water; ``[]`` if the direct way fits, None
@@ -228,8 +244,14 @@ def _approach(p: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, t
     return None
 
 
-def _square_in(origin: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: float, transits: Transits,
-               limits: VehicleLimits) -> list | None:
+def _square_in(
+    origin: np.ndarray,
+    entry: np.ndarray,
+    d: np.ndarray,
+    run_out: float,
+    transits: Transits,
+    limits: VehicleLimits,
+) -> list | None:
     """A transit from ``origin`` to a point abeam of the run-in ``entry`` (the line runs along
     ``d`` from it), then a 90° turn onto the line: for a run-in with no room before it (an
     island or a shore just behind it, as where a line ends next to an island), where the side
@@ -257,7 +279,9 @@ def _square_in(origin: np.ndarray, entry: np.ndarray, d: np.ndarray, run_out: fl
     return None
 
 
-def on_line(lines: SurveyLines, visit: Visit, xy_m, heading_rad: float | None, run_out: float) -> bool:
+def on_line(
+    lines: SurveyLines, visit: Visit, xy_m, heading_rad: float | None, run_out: float
+) -> bool:
     """Whether a boat at ``xy_m`` heading ``heading_rad`` (rad CCW from east; None: unknown) is
     already sailing ``visit``'s line its way: within a quarter spacing of it, between its run-in
     and its end, heading along it (within 30°). Such a boat carries on instead of turning back."""
@@ -270,13 +294,22 @@ def on_line(lines: SurveyLines, visit: Visit, xy_m, heading_rad: float | None, r
     rel = np.asarray(xy_m, float) - a
     along, across = float(rel @ u), float(rel @ np.array([-u[1], u[0]]))
     h = np.array([math.cos(heading_rad), math.sin(heading_rad)])
-    return (abs(across) <= 0.25 * lines.spacing_m and -run_out <= along < length - 1.0
-            and float(h @ u) >= math.cos(math.radians(30.0)))
+    return (
+        abs(across) <= 0.25 * lines.spacing_m
+        and -run_out <= along < length - 1.0
+        and float(h @ u) >= math.cos(math.radians(30.0))
+    )
 
 
-def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, run_out: float,
-                    transits: Transits, limits: VehicleLimits | None = None,
-                    heading_rad: float | None = None) -> tuple[np.ndarray, list[tuple[int, int]]]:
+def route_waypoints(
+    lines: SurveyLines,
+    visits: list[Visit],
+    start_xy_m: np.ndarray,
+    run_out: float,
+    transits: Transits,
+    limits: VehicleLimits | None = None,
+    heading_rad: float | None = None,
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
     """Waypoints of a route from ``start_xy_m`` through ``visits``.
 
     Returns
@@ -292,7 +325,11 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
     for v in visits:
         entry, exit_ = line_ends(lines, v.forward, run_out, np.array([v.line]))
         entry, exit_ = entry[0], exit_[0]
-        if prev is None and heading_rad is not None and on_line(lines, v, pts[0], heading_rad, run_out):
+        if (
+            prev is None
+            and heading_rad is not None
+            and on_line(lines, v, pts[0], heading_rad, run_out)
+        ):
             # already on it, its way: carry on to its end (the part behind is not this line's)
             u = (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12)
             end = exit_ - run_out * u
@@ -300,15 +337,21 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
             spans.append((0, len(pts) - 2))
             prev = v
             continue
-        if prev is not None and merges_straight(lines, prev.line, prev.forward, v.line, v.forward, run_out):
+        if prev is not None and merges_straight(
+            lines, prev.line, prev.forward, v.line, v.forward, run_out
+        ):
             pts.pop()  # the previous run-out: sail on straight through the gap (the ends are collinear)
-            start = entry + run_out * (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12)
+            start = entry + run_out * (exit_ - entry) / max(
+                float(np.hypot(*(exit_ - entry))), 1e-12
+            )
             if np.hypot(*(start - pts[-1])) > 1e-3:
                 pts.append(start)
             start_idx = len(pts) - 1
         else:
             if prev is not None:
-                pts[-1], entry = _square_ends(pts[-1], entry, exit_ - entry, pts[-1] - pts[-2], transits)
+                pts[-1], entry = _square_ends(
+                    pts[-1], entry, exit_ - entry, pts[-1] - pts[-2], transits
+                )
             lim = limits or VehicleLimits()
             way = transits.polyline(pts[-1], entry)
             if len(pts) >= 2 and prev is not None:  # leaving a line: the mirror image of arriving
@@ -320,7 +363,9 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
                 if dep:
                     pts.extend(dep[::-1])
                     way = transits.polyline(pts[-1], entry)
-            arrive = _approach(way[-1] if len(way) else pts[-1], entry, exit_ - entry, run_out, transits, lim)
+            arrive = _approach(
+                way[-1] if len(way) else pts[-1], entry, exit_ - entry, run_out, transits, lim
+            )
             if arrive is None:  # no room before the run-in: come in square (the transit re-routed)
                 square = _square_in(pts[-1], entry, exit_ - entry, run_out, transits, lim)
                 way, arrive = (np.asarray(square), []) if square else (way, [])
@@ -332,7 +377,9 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
             # the line's own ends, collinear with the run-in and run-out: no turn there, and the
             # planner fits the turns at the run-in and run-out inside them (slower if need be),
             # so the whole line is sailed straight
-            pts.append(entry + run_out * (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12))
+            pts.append(
+                entry + run_out * (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12)
+            )
         line_end = exit_ - run_out * (exit_ - entry) / max(float(np.hypot(*(exit_ - entry))), 1e-12)
         pts.extend([line_end, exit_])
         spans.append((start_idx, len(pts) - 2))
@@ -340,11 +387,15 @@ def route_waypoints(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndar
     # A boat that starts right next to its first waypoint cannot turn there: head for the next.
     drop = 0
     lim = limits or VehicleLimits()
-    while len(pts) - drop > 3 and not _fits(np.stack([pts[0], pts[1 + drop], pts[2 + drop]]), lim) \
-            and transits.visible(pts[0], pts[2 + drop])[0] and all(a > 2 + drop for a, _ in spans):
+    while (
+        len(pts) - drop > 3
+        and not _fits(np.stack([pts[0], pts[1 + drop], pts[2 + drop]]), lim)
+        and transits.visible(pts[0], pts[2 + drop])[0]
+        and all(a > 2 + drop for a, _ in spans)
+    ):
         drop += 1
     if drop:
-        del pts[1:1 + drop]
+        del pts[1 : 1 + drop]
         spans = [(a - drop, b - drop) for a, b in spans]
     return np.asarray(pts), spans
 
@@ -370,9 +421,16 @@ def waypoint_s_m(path: PlannedPath, index: int, tangent: bool, after: bool) -> f
     return turn.s_end_m if after else turn.s_start_m
 
 
-def plan_route(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, limits: VehicleLimits,
-               run_out: float, transits: Transits, spacing_m: float = 2.0, heading_rad: float | None = None
-               ) -> tuple[PlannedPath, np.ndarray, np.ndarray]:
+def plan_route(
+    lines: SurveyLines,
+    visits: list[Visit],
+    start_xy_m: np.ndarray,
+    limits: VehicleLimits,
+    run_out: float,
+    transits: Transits,
+    spacing_m: float = 2.0,
+    heading_rad: float | None = None,
+) -> tuple[PlannedPath, np.ndarray, np.ndarray]:
     """Plan a boat's route; returns the path and the time each visit's line starts and ends, s.
 
     Raises
@@ -391,5 +449,14 @@ def plan_route(lines: SurveyLines, visits: list[Visit], start_xy_m: np.ndarray, 
     return path, t_start, t_end
 
 
-__all__ = ["MAX_NODES", "Transits", "Visit", "line_ends", "merges_straight", "path_times_s", "plan_route",
-           "route_waypoints", "waypoint_s_m"]
+__all__ = [
+    "MAX_NODES",
+    "Transits",
+    "Visit",
+    "line_ends",
+    "merges_straight",
+    "path_times_s",
+    "plan_route",
+    "route_waypoints",
+    "waypoint_s_m",
+]

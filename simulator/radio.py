@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Hashable
+from collections.abc import Hashable
 
 import numpy as np
 

@@ -19,5 +19,16 @@ from simulator.vehicle.missions import MissionItem, MissionServer
 from simulator.vehicle.state import MISSION_PATH_ID, BoatState
 from simulator.vehicle.telemetry import ARDUPILOT_INTERVALS_S, STANDARD_STREAMS
 
-__all__ = ["ARDUPILOT_INTERVALS_S", "BoatState", "MISSION_PATH_ID", "MissionItem", "MissionServer", "Param",
-           "RoverMode", "STANDARD_STREAMS", "VehicleConfig", "VehicleCore", "VehicleGuidance"]
+__all__ = [
+           "ARDUPILOT_INTERVALS_S",
+           "MISSION_PATH_ID",
+           "STANDARD_STREAMS",
+           "BoatState",
+           "MissionItem",
+           "MissionServer",
+           "Param",
+           "RoverMode",
+           "VehicleConfig",
+           "VehicleCore",
+           "VehicleGuidance",
+]

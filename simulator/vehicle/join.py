@@ -116,4 +116,4 @@ class Joining:
         self._fixed_failed.clear()
 
 
-__all__ = ["BEACON_HOLD_S", "CW_MAX", "HOLD_WINDOWS", "Joining", "LISTEN_S", "WINDOW_TIMEOUT_S"]
+__all__ = ["BEACON_HOLD_S", "CW_MAX", "HOLD_WINDOWS", "LISTEN_S", "WINDOW_TIMEOUT_S", "Joining"]

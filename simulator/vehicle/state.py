@@ -121,5 +121,13 @@ class ReportedFrame:
             self.from_gcs = True
 
 
-__all__ = ["BoatState", "Following", "GnssFix", "MANUAL_MODES", "MISSION_PATH_ID", "RETURN_MODES", "ReportedFrame",
-           "Whereabouts"]
+__all__ = [
+    "MANUAL_MODES",
+    "MISSION_PATH_ID",
+    "RETURN_MODES",
+    "BoatState",
+    "Following",
+    "GnssFix",
+    "ReportedFrame",
+    "Whereabouts",
+]
