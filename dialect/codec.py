@@ -95,7 +95,8 @@ class FixedField:
             raise DialectRangeError(
                 name,
                 value,
-                f"[{self.lo * self.step:.6g}, {self.hi * self.step:.6g}] in steps of {self.step:.6g}",
+                f"[{self.lo * self.step:.6g}, {self.hi * self.step:.6g}]"
+                f" in steps of {self.step:.6g}",
             )
         return q
 
@@ -125,7 +126,7 @@ SAMPLE_FIELDS: tuple[FixedField, ...] = (
     FixedField("heading_rad", 16, HEADING_STEP_RAD, wrap=HEADING_COUNTS),
     FixedField("yaw_rate_radps", 14, 0.0005),
 )
-"""The eight measurements of a sample, in wire order; bit ``i`` of the validity byte is field ``i``."""
+"""The eight measurements of a sample in wire order: validity bit ``i`` is field ``i``."""
 
 FIELD_NAMES: tuple[str, ...] = tuple(f.name for f in SAMPLE_FIELDS)
 # (name, step, wrap, lo, hi) of each field, looked up once: decoding runs per received sample

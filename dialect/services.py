@@ -36,7 +36,7 @@ _FTP_PAYLOAD = 251
 def ftp_nak(
     request: bytes | list[int], target_system: int, target_component: int
 ) -> mav.MAVLink_file_transfer_protocol_message:
-    """The NAK of a MAVFTP request payload: its sequence + 1, its session and opcode, UnknownCommand."""
+    """The NAK of a MAVFTP request payload: its sequence + 1, session and opcode, UnknownCommand."""
     req = bytes(request)[:_FTP_PAYLOAD].ljust(12, b"\0")
     seq = (int.from_bytes(req[0:2], "little") + 1) & 0xFFFF
     payload = seq.to_bytes(2, "little") + bytes([req[2], FTP_NAK, 1, req[3], 0, 0]) + bytes(4)

@@ -229,7 +229,7 @@ def retire_key_file(path: str | os.PathLike) -> bytes | None:
 
 
 def load_key_pair(path: str | os.PathLike) -> tuple[bytes, bytes | None]:
-    """``path``'s key and the previous one of a rotation not yet retired (None: no ``path.prev``)."""
+    """``path``'s key and the previous one of a rotation not yet retired (None: no path.prev)."""
     prev = previous_path(path)
     return load_key(path), (load_key(prev) if prev.exists() else None)
 
@@ -310,8 +310,9 @@ class SignatureVerifier:
             tuple[int, int, int], int
         ] = {}  # (link_id, sysid, compid) → last timestamp
         #: Per stream, the (timestamp, signature) of each frame accepted ahead of the clock that the
-        #: stream's timestamp has not passed: the same frame again is a replay, but a frame dated the same
-        #: tick by another sender is not (a key holder cannot claim the genuine sender's next ticks).
+        #: stream's timestamp has not passed: the same frame again is a replay, but a frame dated
+        #: the same tick by another sender is not (a key holder cannot claim the genuine sender's
+        #: next ticks).
         self._ahead: dict[tuple[int, int, int], set[tuple[int, bytes]]] = {}
         self.counts = {v.value: 0 for v in Verdict}
 

@@ -76,14 +76,14 @@ class AutopilotNoise:
 
     @property
     def floor_variance_m2(self) -> float:
-        """The autopilot's own error variance per axis, m², added to the published position variance."""
+        """The autopilot's own error variance per axis, m², added to the published variance."""
         return self.sigma_m**2
 
 
 def autopilot_config(
     base: EstimatorConfig, noise: AutopilotNoise, interval_s: float
 ) -> EstimatorConfig:
-    """``base`` with the position noise of reports ``interval_s`` s apart of an autopilot's estimate.
+    """``base`` with the position noise of an autopilot's reports ``interval_s`` s apart.
 
     Everything else (process model, velocity and heading noise, gate) is ``base``'s.
     """

@@ -206,8 +206,8 @@ class FleetFilter:
         pat = self.model.pattern
         self._pattern = pat
         self._cols = [[j for j in range(3) if pat[i][j]] for i in range(3)]
-        # FP[i, k] is read by the unique entries (i, l), l >= i, for k in cols[l]
-        self._fp_cols = [sorted({k for l in range(i, 3) for k in self._cols[l]}) for i in range(3)]
+        # FP[i, k] is read by the unique entries (i, j), j >= i, for k in cols[j]
+        self._fp_cols = [sorted({k for j in range(i, 3) for k in self._cols[j]}) for i in range(3)]
 
     # ----------------------------------------------------------------- slots
     def _grow(self, need: int) -> None:
@@ -712,9 +712,9 @@ class FleetFilter:
             for k in self._fp_cols[i]:  # only the columns the unique entries of F P Fᵀ read
                 FP[i, k] = _lin([(coef[i][j], Pu[_UI[j, k]]) for j in cols[i]])
         P6 = np.empty((6, 3, B))  # (unique entry, axis, B)
-        for n, (i, l) in enumerate(_UNIQUE):
-            _lin_into([(coef[l][k], FP[i, k]) for k in cols[l]], P6[n], tmp)
-            P6[n] += Qe[i, l]
+        for n, (i, j) in enumerate(_UNIQUE):
+            _lin_into([(coef[j][k], FP[i, k]) for k in cols[j]], P6[n], tmp)
+            P6[n] += Qe[i, j]
 
         # mask, gate and rotate against the prior (measurement order)
         hx = X3.transpose(1, 0, 2).reshape(9, B)[:8]

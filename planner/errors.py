@@ -54,7 +54,7 @@ class MissionFileError(PlannerError, ValueError):
 
 
 class FileRefusedError(MissionFileError):
-    """A named file is not read: missing, outside the allowed folders, not a regular file, too large.
+    """A named file is not read: missing, outside the allowed folders, not a plain file, too large.
 
     For an untrusted name the message is the same for every one of those but size, and never
     shows the file's real path (see :mod:`planner.files`). ``what`` is the kind of file asked

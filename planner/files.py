@@ -72,8 +72,8 @@ class FileAccess:
         return self.folders is None
 
     def loaded(self, what: str, name: str | Path) -> object | None:
-        """What a reader that reads ahead already parsed of ``name`` (a :class:`planner.Mission`...);
-        None here: this reader reads when asked."""
+        """What a reader that reads ahead already parsed of ``name`` (a
+        :class:`planner.Mission`...); None here: this reader reads when asked."""
         return None
 
     def locate(
@@ -123,7 +123,7 @@ class FileAccess:
         bundled: Mapping[str, str] | None = None,
         base: Path | None = None,
     ) -> OpenedFile:
-        """Read the ``what`` (``"mission"``, ``"area"``...) that ``name`` names (see :meth:`locate`).
+        """Read the ``what`` (``"mission"``, ``"area"``...) that ``name`` names (:meth:`locate`).
 
         Raises
         ------

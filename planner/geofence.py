@@ -95,13 +95,14 @@ def geofence_from_geojson(
 def load_geofence(
     path: str | Path, origin: GeoOrigin, files: FileAccess = TRUSTED
 ) -> Polygon | MultiPolygon:
-    """Read a GeoJSON water polygon (through ``files``, :mod:`planner.files`) in the local frame at ``origin``."""
+    """Read a GeoJSON water polygon (through ``files``, :mod:`planner.files`) in the local frame
+    at ``origin``."""
     f = files.read(path, "geofence")
     return geofence_from_text(f.text, origin, f.label)
 
 
 def geofence_from_text(text: str, origin: GeoOrigin, source: str) -> Polygon | MultiPolygon:
-    """A GeoJSON water polygon's text in the local frame at ``origin`` (``source`` names it in errors)."""
+    """A GeoJSON water polygon's text in the local frame at ``origin`` (errors name ``source``)."""
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:

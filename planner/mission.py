@@ -159,7 +159,7 @@ def resolve_mission(source: str | Path) -> Path:
 
 
 def load_mission(source: str | Path, files: FileAccess = TRUSTED) -> Mission:
-    """Read a TOML (``.toml``) or GeoJSON (``.geojson``/``.json``) mission, a file or a bundled name.
+    """Read a TOML (``.toml``) or GeoJSON (``.geojson``/``.json``) mission: a file or bundled name.
 
     ``files`` reads it and the geofence it names (:mod:`planner.files`): the trusted reader by
     default; a folder-bound one for an operator's name.

@@ -103,20 +103,20 @@ class PlannedPath:
         return int(self.s_m.shape[0])
 
     def evaluate(self, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Exact ``x_m, y_m, heading_rad`` (wrapped) and ``curvature_1pm`` at arc lengths ``s_m``."""
+        """Exact ``x_m, y_m, heading_rad`` (wrapped), ``curvature_1pm`` at arc lengths ``s_m``."""
         x, y, th, k = self.pieces.evaluate(np.atleast_1d(s_m))
         return x, y, wrap_angle(th), k
 
     def with_geodetic(self, origin: GeoOrigin) -> PlannedPath:
-        """A copy with ``lat_deg``/``lon_deg`` filled in, the local frame being ENU at ``origin``."""
+        """A copy with ``lat_deg``/``lon_deg`` filled in, the local frame ENU at ``origin``."""
         from planner.geodesy import to_geodetic
 
         lat, lon = to_geodetic(self.x_m, self.y_m, origin)
         return replace(self, lat_deg=_readonly(lat), lon_deg=_readonly(lon), origin=origin)
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The CSV columns ``s_m, x_m, y_m, heading_rad, curvature_1pm, speed_mps, lat_deg, lon_deg``
-        (lat/lon NaN without an origin)."""
+        """The CSV columns ``s_m, x_m, y_m, heading_rad, curvature_1pm, speed_mps, lat_deg,
+        lon_deg`` (lat/lon NaN without an origin)."""
         nan = np.full(len(self), np.nan)
         return {
             "s_m": self.s_m,

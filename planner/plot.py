@@ -115,7 +115,7 @@ def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "
             fontsize=8,
             va="top",
             ha="left",
-            bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9),
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
         )
     ax_prof.plot(path.s_m, path.curvature_1pm, color="C0", label="curvature (1/m)")
     ax_prof.axhline(path.limits.kappa_max_1pm(), color="C0", ls=":", lw=0.8)

@@ -171,7 +171,7 @@ def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: fl
 
 
 def _block_cost(c: _Costs, d_entry: np.ndarray, d_exit: np.ndarray, speed: float) -> np.ndarray:
-    """Estimated time of every block ``[i, j)`` for one boat, s, shape (K+1, K+1) (inf for i > j)."""
+    """Estimated time of every block ``[i, j)`` for one boat, s, shape (K+1, K+1), inf for i > j."""
     k = len(c.seq)
     p = np.concatenate([[0.0], np.cumsum(c.line_m)])
     jn = np.concatenate([[0.0], np.cumsum(c.join_m)])
@@ -395,7 +395,7 @@ def allocate(
     clearance_m: float = 2.0,
     compare_equal_split: bool = True,
 ) -> SurveyPlan:
-    """Allocate ``lines`` to ``boats`` by makespan and plan every boat's route (see the module docstring).
+    """Allocate ``lines`` to ``boats`` by makespan and plan each boat's route (module docstring).
 
     Parameters
     ----------
@@ -438,7 +438,7 @@ def allocate(
 def equal_split(
     lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float = 2.0
 ) -> SurveyPlan:
-    """JaiaBot's split: ``numLanes / numBots`` consecutive lines per boat, in the boats' order across."""
+    """JaiaBot's split: ``numLanes / numBots`` consecutive lines a boat, boats in order across."""
     st = _setup(lines, boats, water, clearance_m)
     plans = _plan_blocks(
         lines,
@@ -456,8 +456,8 @@ def equal_split(
 def start_positions(
     area: Region, water: Region, n: int, offset_m: float
 ) -> list[tuple[float, float]]:
-    """``n`` start points spread along a ring ``offset_m`` outside the area, in the water (local, m):
-    where boats wait for a survey when nothing says where they are."""
+    """``n`` start points spread along a ring ``offset_m`` outside the area, in the water (local,
+    m): where boats wait for a survey when nothing says where they are."""
     ring = area.buffer(offset_m).exterior.intersection(water.buffer(-0.25 * offset_m))
     parts = [g for g in getattr(ring, "geoms", [ring]) if g.length > 0]
     if not parts:

@@ -148,7 +148,7 @@ class SurveyLines:
 
 
 def _row_id(row: float, piece: int) -> str:
-    """``"007"`` for row 6, ``"007b"`` for its second piece, ``"007+"`` for an infill line after it."""
+    """``"007"`` for row 6, ``"007b"`` for its second piece, ``"007+"`` for an infill after it."""
     base = f"{int(row) + 1:03d}" + ("+" if row != int(row) else "")
     return base + ("" if piece == 0 else chr(ord("a") + piece % 26) * (1 + piece // 26))
 
@@ -193,7 +193,7 @@ def plan_lines(
     sailable = sea.buffer(-margin)
     rot = affinity.rotate(region, -theta, origin=(0.0, 0.0), use_radians=True)
     rot_sail = affinity.rotate(sailable, -theta, origin=(0.0, 0.0), use_radians=True)
-    xmin, ymin, xmax, ymax = rot.bounds
+    _, ymin, _, ymax = rot.bounds
     count = max(1, math.ceil((ymax - ymin) / spacing - 1e-9))
     mid = 0.5 * (ymin + ymax)
     offsets = mid + (np.arange(count) - 0.5 * (count - 1)) * spacing

@@ -118,7 +118,7 @@ def coverage_fraction(area: Region, footprint: Region | Polygon) -> float:
 
 
 def line_cells(lines: SurveyLines, area: Region) -> list[Region | Polygon]:
-    """Each line's cell: the band ``spacing_m`` wide centred on it, over its length, cut to ``area``."""
+    """Each line's cell: the band ``spacing_m`` wide centred on it, along it, cut to ``area``."""
     out = []
     for a, b in lines.xy_m:
         d = b - a

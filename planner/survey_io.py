@@ -41,7 +41,7 @@ CSV_HEADER = ("line_id", "start_lat", "start_lon", "end_lat", "end_lon")
 
 @dataclass(frozen=True)
 class SurveyArea:
-    """An area to map in the local frame at ``origin`` (m), the water around it, where it came from."""
+    """An area to map in the local frame at ``origin`` (m), the water around it, its source."""
 
     origin: GeoOrigin
     area: Region
@@ -89,7 +89,7 @@ def _lonlat_centre(doc: Any) -> GeoOrigin:
 def load_area(
     path: str | Path, origin: GeoOrigin | None = None, files: FileAccess = TRUSTED
 ) -> SurveyArea:
-    """Read an area file or bundled area (see the module docstring) into the local frame at ``origin``."""
+    """Read an area file or bundled area (module docstring) into the local frame at ``origin``."""
     opened = files.read(path, "area", BUNDLED_AREAS)
     p = opened.label
     doc = _read_json(opened)
@@ -177,7 +177,7 @@ def import_run_lines(
     overlap: float = 0.1,
     files: FileAccess = TRUSTED,
 ) -> SurveyLines:
-    """Run-lines from a GeoJSON or CSV file (see the module docstring), in the local frame at ``origin``."""
+    """Run-lines from a GeoJSON or CSV file (module docstring), in the local frame at ``origin``."""
     f = files.read(path, "lines")
     p = f.label
     seen: set[str] = set()
@@ -244,9 +244,10 @@ def lines_geodetic(lines: SurveyLines, origin: GeoOrigin) -> np.ndarray:
 
 
 def write_plan(plan: Any, origin: GeoOrigin, out_dir: str | Path) -> list[Path]:
-    """Write a :class:`~planner.survey_alloc.SurveyPlan`: ``boat_<vessel>.geojson`` (its path and its
-    lines with ``line_id``, ``order``, ``eta_s``) per boat and ``lines.csv``
-    (``line_id,boat,order,length_m,eta_s``: ``eta_s`` when the line is finished, s from the start)."""
+    """Write a :class:`~planner.survey_alloc.SurveyPlan`: ``boat_<vessel>.geojson`` (its path
+    and its lines with ``line_id``, ``order``, ``eta_s``) per boat and ``lines.csv``
+    (``line_id,boat,order,length_m,eta_s``: ``eta_s`` when the line is finished, s from the
+    start)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     deg = lines_geodetic(plan.lines, origin)

@@ -90,7 +90,7 @@ class Transits:
         return same | shapely.covers(self.water, segs)
 
     def distance_m(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Length of the shortest transit from each ``a[k]`` to ``b[k]``, m (inf if none), shape (K,)."""
+        """Shortest transit from each ``a[k]`` to ``b[k]``, m (inf: none), shape (K,)."""
         a, b = np.atleast_2d(np.asarray(a, float)), np.atleast_2d(np.asarray(b, float))
         out = np.hypot(*(a - b).T)
         blocked = np.flatnonzero(~self.visible(a, b))
@@ -200,7 +200,7 @@ def _square_ends(
 
 
 def _fits(chain: np.ndarray, limits: VehicleLimits) -> bool:
-    """Whether every leg of the polyline ``chain`` holds the turns at its ends at the lowest speed."""
+    """Whether each leg of the polyline ``chain`` holds its end turns at the lowest speed."""
     d = np.diff(chain, axis=0)
     ell = np.hypot(d[:, 0], d[:, 1])
     if (ell < 1e-6).any():
@@ -340,7 +340,8 @@ def route_waypoints(
         if prev is not None and merges_straight(
             lines, prev.line, prev.forward, v.line, v.forward, run_out
         ):
-            pts.pop()  # the previous run-out: sail on straight through the gap (the ends are collinear)
+            # the previous run-out: sail on straight through the gap (the ends are collinear)
+            pts.pop()
             start = entry + run_out * (exit_ - entry) / max(
                 float(np.hypot(*(exit_ - entry))), 1e-12
             )
