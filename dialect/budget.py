@@ -16,7 +16,9 @@ standard boat really costs on the shared channel (:mod:`gcs.standard`, :mod:`gcs
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -100,7 +102,7 @@ def realistic_samples(n: int = 200, rate_hz: float = 5.0, seed: int = 7) -> list
         np.angle(np.exp(1j * (heading + rng.normal(0, 0.02, n)))), yaw_rate + rng.normal(0, 0.005, n),
     )
     times = np.round(1_000_000 + t * 1000 + rng.integers(-3, 4, n)).astype(int)
-    return [VesselSample(int(times[k]), *(float(v[k]) for v in noisy), valid=Valid.ALL) for k in range(n)]
+    return [VesselSample.from_values(int(times[k]), [float(v[k]) for v in noisy], Valid.ALL) for k in range(n)]
 
 
 def _standard_frames(enc: Encoder, s: VesselSample) -> list[bytes]:
@@ -170,7 +172,7 @@ def _stream_frame(enc: Encoder, name: str, s: VesselSample) -> bytes:
     return enc.encode(msg)
 
 
-def standard_boat(params: LinkParams = LinkParams(), rates_hz=REDUCED_STREAM_HZ, name: str = "standard_boat",
+def standard_boat(params: LinkParams = LinkParams(), rates_hz: Sequence[tuple[str, float]] = REDUCED_STREAM_HZ, name: str = "standard_boat",
                   samples: list[VesselSample] | None = None) -> EncodingBudget:
     """What a stock autopilot costs on the channel with its streams at ``rates_hz``.
 
@@ -246,7 +248,7 @@ def measure(params: LinkParams = LinkParams(), samples: list[VesselSample] | Non
     return out
 
 
-def to_json(params: LinkParams, budgets: list[EncodingBudget]) -> dict:
+def to_json(params: LinkParams, budgets: list[EncodingBudget]) -> dict[str, Any]:
     """One JSON-ready object: the link parameters and, per encoding, its figures."""
     return {
         "link": {

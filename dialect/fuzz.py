@@ -26,13 +26,15 @@ def _valid_frames(rng: np.random.Generator, n: int) -> list[bytes]:
         if k % 2:
             out.append(
                 enc.encode(
-                    VesselSample(
+                    VesselSample.from_values(
                         int(rng.integers(0, 2**32)),
-                        *rng.uniform(-100, 100, 2),
-                        *rng.uniform(-20, 20, 4),
-                        float(rng.uniform(-3, 3)),
-                        float(rng.uniform(-1, 1)),
-                        valid=int(rng.integers(0, 256)),
+                        [
+                            *rng.uniform(-100, 100, 2),
+                            *rng.uniform(-20, 20, 4),
+                            float(rng.uniform(-3, 3)),
+                            float(rng.uniform(-1, 1)),
+                        ],
+                        int(rng.integers(0, 256)),
                     )
                 )
             )
@@ -50,7 +52,7 @@ def _random_id_frame(rng: np.random.Generator, seq: int) -> bytes:
     header = bytes(
         [0xFD, length, 0, 0, seq & 0xFF, 9, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16]
     )
-    crc = mav.x25crc(header[1:] + payload + bytes([cls.crc_extra])).crc
+    crc: int = mav.x25crc(header[1:] + payload + bytes([cls.crc_extra])).crc
     return header + payload + crc.to_bytes(2, "little")
 
 

@@ -15,15 +15,16 @@ from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from . import codec
 from . import telemetry_codec as tc
 from ._generated import oceano as mav
-from .errors import DialectDecodeError, DialectRangeError
+from .errors import BatchOverflowError, DialectDecodeError, DialectRangeError
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mav.MAV_COMP_ID_MISSIONPLANNER
@@ -125,7 +126,13 @@ class VesselSample:
         for i, v in enumerate(values):
             if not math.isfinite(v):
                 bits &= ~(1 << i)
-        return cls(time_boot_ms, *(float(v) for v in values), valid=bits)
+        return cls.from_values(time_boot_ms, [float(v) for v in values], bits)
+
+    @classmethod
+    def from_values(cls, time_boot_ms: int, values: Sequence[float], valid: int) -> VesselSample:
+        """Sample from eight values in :data:`codec.SAMPLE_FIELDS` order, taken as they are."""
+        x, y, vx, vy, ax, ay, heading, yaw_rate = values
+        return cls(time_boot_ms, x, y, vx, vy, ax, ay, heading, yaw_rate, valid=valid)
 
     @property
     def t_s(self) -> float:
@@ -148,7 +155,7 @@ class VesselSample:
 
     @classmethod
     def from_counts(cls, time_boot_ms: int, counts: tuple[int, ...], valid: int) -> VesselSample:
-        return cls(time_boot_ms, *codec.dequantize_sample(counts, valid), valid=valid)
+        return cls.from_values(time_boot_ms, codec.dequantize_sample(counts, valid), valid)
 
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_sample_message) -> VesselSample:
@@ -189,7 +196,7 @@ def split_batches(samples: Sequence[VesselSample], batch_len: int) -> list[Sampl
             batch = SampleBatch(tuple(samples[i:i + n]))
             try:
                 batch.to_mavlink()
-            except codec.BatchOverflowError:
+            except BatchOverflowError:
                 if n == 1:
                     raise
                 n = max(1, n // 2)
@@ -233,7 +240,7 @@ class Telemetry:
         """Decode with the step multiples the vessel's link plan gave it (``steps``)."""
         status, coarse, times, counts, valids = tc.unpack(msg.time_boot_ms, bytes(msg.data), steps)
         mults = tuple(steps) if coarse else tc.FULL_STEPS
-        samples = tuple(VesselSample(t, *tc.dequantize(c, v, mults), valid=v) for t, c, v in zip(times, counts, valids))
+        samples = tuple(VesselSample.from_values(t, tc.dequantize(c, v, mults), v) for t, c, v in zip(times, counts, valids))
         return cls(samples, status, mults, coarse)
 
     def path_ack(self, target_system: int = GCS_SYSTEM_ID, target_component: int = GCS_COMPONENT_ID
@@ -486,9 +493,9 @@ class JoinWindow:
     released: tuple[int, ...] = ()
 
     def to_mavlink(self) -> mav.MAVLink_oceano_join_window_message:
-        for name, ids, most in (("joined", self.joined, 32), ("released", self.released, 16)):
-            if len(ids) > most:
-                raise DialectRangeError(name, len(ids), f"at most {most} system ids")
+        for name, listed, most in (("joined", self.joined, 32), ("released", self.released, 16)):
+            if len(listed) > most:
+                raise DialectRangeError(name, len(listed), f"at most {most} system ids")
         ids = bytes(_check_int(f"joined[{i}]", s, 1, 255) for i, s in enumerate(self.joined))
         gone = bytes(_check_int(f"released[{i}]", s, 1, 255) for i, s in enumerate(self.released))
         return mav.MAVLink_oceano_join_window_message(
@@ -533,7 +540,7 @@ class UplinkAck:
         return cls(msg.msgid, msg.ref, result, msg.target_system, msg.target_component)
 
 
-_FROM_MAVLINK = {
+_FROM_MAVLINK: dict[int, Callable[[Any], OceanoMessage]] = {
     mav.MAVLINK_MSG_ID_OCEANO_SAMPLE: VesselSample.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH: SampleBatch.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_ORIGIN: Origin.from_mavlink,

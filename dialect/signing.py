@@ -93,7 +93,7 @@ def ticks_to_unix(ticks: int) -> float:
     return ticks / TICKS_PER_S + SIGNING_EPOCH_UNIX_S
 
 
-def _check_key(key: bytes, what: str = "key") -> bytes:
+def _check_key(key: bytes | bytearray, what: str = "key") -> bytes:
     if not isinstance(key, (bytes, bytearray)) or len(key) != KEY_LEN:
         n = len(key) if isinstance(key, (bytes, bytearray)) else type(key).__name__
         raise SigningKeyError(f"{what}: {n} bytes, need {KEY_LEN}")
@@ -110,7 +110,7 @@ def fingerprint(key: bytes) -> str:
     return ":".join(digest[i : i + 4] for i in range(0, 16, 4))
 
 
-def create_key_file(path: str | os.PathLike, *, force: bool = False) -> bytes:
+def create_key_file(path: str | os.PathLike[str], *, force: bool = False) -> bytes:
     """Write a new random key to ``path`` (mode 0600) and return it.
 
     Raises
@@ -144,7 +144,7 @@ def create_key_file(path: str | os.PathLike, *, force: bool = False) -> bytes:
     return key
 
 
-def load_key(path: str | os.PathLike, *, check_mode: bool = True) -> bytes:
+def load_key(path: str | os.PathLike[str], *, check_mode: bool = True) -> bytes:
     """Read a key file (one line of 64 hex characters).
 
     Raises
@@ -181,13 +181,13 @@ def load_key(path: str | os.PathLike, *, check_mode: bool = True) -> bytes:
 PREVIOUS_SUFFIX = ".prev"
 
 
-def previous_path(path: str | os.PathLike) -> Path:
+def previous_path(path: str | os.PathLike[str]) -> Path:
     """Where the key that ``path``'s key replaced waits until retired: ``path`` + ``.prev``."""
     p = Path(path)
     return p.with_name(p.name + PREVIOUS_SUFFIX)
 
 
-def rotate_key_file(path: str | os.PathLike) -> tuple[bytes, bytes]:
+def rotate_key_file(path: str | os.PathLike[str]) -> tuple[bytes, bytes]:
     """Replace ``path``'s key by a new random one, keeping the old as ``path.prev`` (both 0600).
 
     ``path`` never goes missing: the old key is hard-linked as ``path.prev`` (same file, same
@@ -218,7 +218,7 @@ def rotate_key_file(path: str | os.PathLike) -> tuple[bytes, bytes]:
     return new, old
 
 
-def retire_key_file(path: str | os.PathLike) -> bytes | None:
+def retire_key_file(path: str | os.PathLike[str]) -> bytes | None:
     """Drop ``path.prev``, the key a rotation kept for the overlap; returns it (None: none was)."""
     prev = previous_path(path)
     if not prev.exists():
@@ -228,7 +228,7 @@ def retire_key_file(path: str | os.PathLike) -> bytes | None:
     return old
 
 
-def load_key_pair(path: str | os.PathLike) -> tuple[bytes, bytes | None]:
+def load_key_pair(path: str | os.PathLike[str]) -> tuple[bytes, bytes | None]:
     """``path``'s key and the previous one of a rotation not yet retired (None: no path.prev)."""
     prev = previous_path(path)
     return load_key(path), (load_key(prev) if prev.exists() else None)
@@ -248,7 +248,7 @@ def compute_signature(key: bytes, raw_without_sig: bytes) -> bytes:
 KeySpec = bytes | Iterable[bytes] | Mapping[int | None, "bytes | Iterable[bytes]"]
 
 
-def _key_list(spec) -> tuple[bytes, ...]:
+def _key_list(spec: bytes | Iterable[bytes]) -> tuple[bytes, ...]:
     if isinstance(spec, (bytes, bytearray)):
         return (_check_key(spec),)
     return tuple(_check_key(k) for k in spec)
@@ -387,7 +387,7 @@ class SignatureVerifier:
         if key is None:
             return Verdict.BAD_SIGNATURE
         now = unix_to_ticks(self.clock()) if self.clock is not None else None
-        if self.lead_ticks is not None and timestamp > now + self.lead_ticks:
+        if self.lead_ticks is not None and now is not None and timestamp > now + self.lead_ticks:
             return Verdict.FUTURE
         stream = (link_id, sysid, compid)
         last = self.streams.get(stream)

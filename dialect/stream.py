@@ -35,9 +35,16 @@ from __future__ import annotations
 import enum
 import struct
 import sys
+import time
 from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
 from ._generated import oceano as mav
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .signing import SignatureVerifier
 
 MAGIC_V2 = 0xFD
 MAGIC_V1 = 0xFE
@@ -48,7 +55,7 @@ INCOMPAT_SIGNED = 0x01
 MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
 
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mav.mavlink_map.items()}
-_MAX_LEN = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
+_MAX_LEN: dict[int, int] = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _UNBOUNDED = sys.maxsize  # a serial stream is bounded by its baud rate, not per read
 
@@ -198,7 +205,7 @@ class FrameParser:
     """
 
     datagram: bool = False
-    verifier: object = None
+    verifier: SignatureVerifier | None = None
     max_rejects: int = 64
     max_frames: int = 256
     max_refused: int = 3
@@ -416,7 +423,7 @@ class Encoder:
         component_id: int,
         signing_key: bytes | None = None,
         link_id: int = 0,
-        clock=None,
+        clock: Callable[[], float] | None = None,
     ) -> None:
         self._mav = mav.MAVLink(None, system_id, component_id)
         self.system_id = system_id
@@ -431,11 +438,7 @@ class Encoder:
             self._mav.signing.secret_key = bytes(signing_key)
             self._mav.signing.link_id = link_id
             self._mav.signing.sign_outgoing = True
-            if clock is None:
-                import time
-
-                clock = time.time
-        self._clock = clock
+        self._clock: Callable[[], float] = time.time if clock is None else clock
         self.frames = 0
         self.bytes = 0
 
@@ -450,7 +453,7 @@ class Encoder:
             HEADER_V2 + _MAX_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
         )
 
-    def encode(self, message, key: bytes | None = None) -> bytes:
+    def encode(self, message: Any, key: bytes | None = None) -> bytes:
         """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``).
 
         ``key``: sign this frame with another 32-byte key than the encoder's (a boat's own key);

@@ -123,7 +123,10 @@ def field_width(i: int, mult: int) -> int:
 
 def first_k(i: int, mult: int) -> int:
     """Rice parameter of field ``i`` of a frame's first sample."""
-    return max(0, field_width(i, mult) - FIRST_DROP[i])
+    drop = FIRST_DROP[i]
+    if drop is None:
+        raise DialectRangeError("field", i, "a Rice-coded field (the heading has a fixed width)")
+    return max(0, field_width(i, mult) - drop)
 
 
 def _bounds(i: int, mult: int) -> tuple[int, int]:

@@ -17,7 +17,8 @@ from estimator.errors import (
     EstimatorVesselError,
 )
 from estimator.fleet import FleetFilter, FleetStepResult
-from estimator.kalman import UpdateInfo, predict, update, wrap_angle
+from dialect.angles import wrap_angle
+from estimator.kalman import UpdateInfo, predict, update
 from estimator.measurement import COMPONENTS, REASONS, STATE, Measurement
 from estimator.models import DragModel, PaperModel, make_model
 from estimator.reorder import ReorderBuffer

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import chi2
 
-from estimator.kalman import wrap_angle
+from dialect.angles import wrap_angle
 
 
 def nees(

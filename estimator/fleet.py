@@ -41,7 +41,7 @@ import numpy as np
 
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorConfigError, EstimatorShapeError, EstimatorVesselError
-from estimator.kalman import wrap_angle
+from dialect.angles import wrap_angle
 from estimator.measurement import REASONS, initial_state, prepare, sensor_variances
 from estimator.models import DragModel, make_model
 

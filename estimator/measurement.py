@@ -39,7 +39,7 @@ import numpy as np
 
 from estimator.config import EstimatorConfig, NoiseConfig
 from estimator.errors import EstimatorShapeError
-from estimator.kalman import wrap_angle
+from dialect.angles import wrap_angle
 
 #: Names of the eight measurement components, in order.
 COMPONENTS: tuple[str, ...] = (

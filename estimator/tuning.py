@@ -16,7 +16,7 @@ import numpy as np
 
 from estimator.config import NoiseConfig
 from estimator.errors import EstimatorShapeError
-from estimator.kalman import wrap_angle
+from dialect.angles import wrap_angle
 
 
 def estimate_sigma(

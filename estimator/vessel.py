@@ -17,7 +17,8 @@ import numpy as np
 
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorStateError
-from estimator.kalman import H_SELECT, predict, update, wrap_angle
+from dialect.angles import wrap_angle
+from estimator.kalman import H_SELECT, predict, update
 from estimator.measurement import (
     REASONS,
     Measurement,

@@ -16,7 +16,9 @@ from planner.geodesy import GeoOrigin, to_geodetic, to_local
 from planner.geofence import check_geofence, load_geofence
 from planner.limits import VehicleLimits
 from planner.mission import Mission, bundled_mission_path, load_mission, plan_mission
-from planner.path import PathPieces, PlannedPath, TurnRecord, plan_path, wrap_angle
+from dialect.angles import wrap_angle
+from planner.path import PlannedPath, plan_path
+from planner.pieces import PathPieces, TurnRecord
 from planner.survey import survey_lines, survey_waypoints
 
 __all__ = [
