@@ -7,6 +7,7 @@ when available, numpy otherwise), consistency metrics, noise estimation, and the
 stock autopilot's reported position (:mod:`estimator.autopilot`).
 """
 
+from dialect.angles import wrap_angle
 from estimator.autopilot import AutopilotNoise, autopilot_config
 from estimator.config import EstimatorConfig, InitConfig, ModelConfig, NoiseConfig
 from estimator.errors import (
@@ -17,7 +18,6 @@ from estimator.errors import (
     EstimatorVesselError,
 )
 from estimator.fleet import FleetFilter, FleetStepResult
-from dialect.angles import wrap_angle
 from estimator.kalman import UpdateInfo, predict, update
 from estimator.measurement import COMPONENTS, REASONS, STATE, Measurement
 from estimator.models import DragModel, PaperModel, make_model

@@ -36,7 +36,8 @@ def nees(
         idx = list(angular)
         e[..., idx] = wrap_angle(e[..., idx])
     sol = np.linalg.solve(P, e[..., None])[..., 0]
-    return np.einsum("...i,...i->...", e, sol)
+    nis: np.ndarray = np.einsum("...i,...i->...", e, sol)
+    return nis
 
 
 def nis(

@@ -34,16 +34,19 @@ from __future__ import annotations
 
 import importlib
 import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorConfigError, EstimatorShapeError, EstimatorVesselError
-from dialect.angles import wrap_angle
 from estimator.measurement import REASONS, initial_state, prepare, sensor_variances
-from estimator.models import DragModel, make_model
+from estimator.models import DragModel, Entries, make_model
 
 #: Environment variable choosing the default backend of :class:`FleetFilter`.
 BACKEND_ENV = "OCEANO_ESTIMATOR_BACKEND"
@@ -87,7 +90,9 @@ class FleetStepResult:
 _CHUNK = 1024  # vessels per pass of the fleet step (keeps temporaries in L2)
 
 
-def _outputs(n: int, alloc=np.empty) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _outputs(
+    n: int, alloc: Callable[..., np.ndarray] = np.empty
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(accepted, late, mask, reason)`` arrays for ``n`` samples."""
     return (
         alloc(n, dtype=bool),
@@ -100,8 +105,11 @@ def _outputs(n: int, alloc=np.empty) -> tuple[np.ndarray, np.ndarray, np.ndarray
 _NO_FQ = np.zeros((0, 3, 15))  # the compiled kernel evaluates the model itself
 _NO_OUT = np.zeros((0, 9))  # no per-sample posteriors wanted
 
+#: A term of :func:`_lin`: (coefficient, value); a None coefficient is 1.
+Term = tuple[np.ndarray | float | None, np.ndarray]
 
-def _lin(terms, *, acc=None, own=False):
+
+def _lin(terms: Sequence[Term], *, acc: np.ndarray | None = None, own: bool = False) -> np.ndarray:
     """``acc + Σ coef * value`` (coef None means 1), accumulated in place.
 
     ``acc`` must be an array the caller owns. Without it, the result may alias an input
@@ -118,10 +126,12 @@ def _lin(terms, *, acc=None, own=False):
         else:
             t = coef * val
             acc += t
+    if acc is None:  # no terms: the callers always pass some
+        raise EstimatorShapeError("_lin: no terms to add")
     return acc
 
 
-def _lin_into(terms, out, tmp):
+def _lin_into(terms: Sequence[Term], out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
     """``out = Σ coef * value`` (coef None means 1), in the same order of operations as
     :func:`_lin`; ``tmp`` is scratch of ``out``'s shape."""
     (coef, val), rest = terms[0], terms[1:]
@@ -190,7 +200,8 @@ class FleetFilter:
         self.config = config or EstimatorConfig()
         self.model = make_model(self.config.model)
         self.gate_threshold = self.config.gate_threshold
-        self._kernel = _load_kernel(backend)
+        # the compiled module, loaded by name: its functions are numba's, typed by their signature
+        self._kernel: Any = _load_kernel(backend)
         self.backend = "numpy" if self._kernel is None else "numba"
         if self._kernel is not None:
             self._kernel_args = self._kernel_constants()
@@ -216,7 +227,7 @@ class FleetFilter:
             return
         new = max(need, 2 * cap)
 
-        def pad(a, axis):
+        def pad(a: np.ndarray, axis: int) -> np.ndarray:
             shape = list(a.shape)
             shape[axis] = new - cap
             return np.concatenate([a, np.zeros(shape, dtype=a.dtype)], axis=axis)
@@ -399,7 +410,9 @@ class FleetFilter:
         return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
 
     @staticmethod
-    def _batch(indices, t_s, z, valid, lost):
+    def _batch(
+        indices: ArrayLike, t_s: ArrayLike, z: ArrayLike, valid: ArrayLike, lost: ArrayLike | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         idx = np.asarray(indices, dtype=np.intp)
         B = idx.size
         t_s = np.asarray(t_s, dtype=float)
@@ -508,7 +521,18 @@ class FleetFilter:
             accepted=accepted, late=late, mask=mask, reason=reason, x=x_out, var=var_out
         )
 
-    def _step_into(self, sel, idx, t_s, z, valid, lost, outs, x_out, var_out) -> None:
+    def _step_into(
+        self,
+        sel: np.ndarray,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray,
+        outs: Sequence[np.ndarray],
+        x_out: np.ndarray,
+        var_out: np.ndarray,
+    ) -> None:
         """:meth:`step` on the samples ``sel`` (distinct vessels), written into ``outs``."""
         r = self.step(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel])
         for full, p in zip(outs, (r.accepted, r.late, r.mask, r.reason)):
@@ -518,7 +542,7 @@ class FleetFilter:
             x_out[acc], var_out[acc], _ = self.summary(idx[acc])
 
     # ------------------------------------------------------- compiled backend
-    def _kernel_constants(self) -> tuple:
+    def _kernel_constants(self) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
         """Model and measurement arguments of :func:`estimator._kernel.fleet_step`."""
         kern, model, cfg = self._kernel, self.model, self.config
         if isinstance(model, DragModel):
@@ -537,25 +561,25 @@ class FleetFilter:
 
     def _run_kernel(
         self,
-        idx,
-        t_s,
-        z,
-        valid,
-        lost,
-        fq,
-        accepted,
-        late,
-        mask,
-        reason,
-        left,
-        ordered=False,
-        x_out=_NO_OUT,
-        var_out=_NO_OUT,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray,
+        fq: np.ndarray,
+        accepted: np.ndarray,
+        late: np.ndarray,
+        mask: np.ndarray,
+        reason: np.ndarray,
+        left: np.ndarray,
+        ordered: bool = False,
+        x_out: np.ndarray = _NO_OUT,
+        var_out: np.ndarray = _NO_OUT,
     ) -> int:
         (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar, init_var) = (
             self._kernel_args
         )
-        return self._kernel.fleet_step(
+        flags: int = self._kernel.fleet_step(
             self._x,
             self._P,
             self._t,
@@ -592,8 +616,11 @@ class FleetFilter:
             x_out,
             var_out,
         )
+        return flags
 
-    def _step_compiled(self, idx, t_s, z, valid, lost) -> FleetStepResult:
+    def _step_compiled(
+        self, idx: np.ndarray, t_s: np.ndarray, z: np.ndarray, valid: np.ndarray, lost: np.ndarray
+    ) -> FleetStepResult:
         """:meth:`step` by the compiled kernel (vessels without a prior initialise in it)."""
         idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
         accepted, late, mask, reason = _outputs(idx.size)
@@ -609,7 +636,19 @@ class FleetFilter:
             )
         return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason)
 
-    def _step_deferred(self, sel, idx, t_s, z, valid, lost, accepted, late, mask, reason) -> None:
+    def _step_deferred(
+        self,
+        sel: np.ndarray,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray,
+        accepted: np.ndarray,
+        late: np.ndarray,
+        mask: np.ndarray,
+        reason: np.ndarray,
+    ) -> None:
         """Second kernel pass over the samples ``sel`` it deferred (steps beyond the drag
         series' range) with the model's expm F and Q blocks."""
         F, Q = self.model.blocks(t_s[sel] - self._t[idx[sel]])  # (3, 3, axis, n)
@@ -642,7 +681,19 @@ class FleetFilter:
         raise EstimatorConfigError(f"dt={bad[:3]} must be finite and >= 0")
 
     # ------------------------------------------------------------ numpy backend
-    def _step_chunk(self, slots, idx, t_s, zT, vT, lost, accepted, late, mask, reason) -> None:
+    def _step_chunk(
+        self,
+        slots: slice | np.ndarray,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        zT: np.ndarray,
+        vT: np.ndarray,
+        lost: np.ndarray,
+        accepted: np.ndarray,
+        late: np.ndarray,
+        mask: np.ndarray,
+        reason: np.ndarray,
+    ) -> None:
         """One chunk of :meth:`step`; ``slots`` is a slice (contiguous) or ``idx``."""
         ini = self._init[slots]
         if isinstance(slots, slice):
@@ -671,7 +722,16 @@ class FleetFilter:
                 reason[:, sel] = r
                 accepted[sel] = True
 
-    def _initialise(self, idx, which, zT, vT, lost, t_s, accepted) -> None:
+    def _initialise(
+        self,
+        idx: np.ndarray,
+        which: np.ndarray,
+        zT: np.ndarray,
+        vT: np.ndarray,
+        lost: np.ndarray,
+        t_s: np.ndarray,
+        accepted: np.ndarray,
+    ) -> None:
         sel = np.flatnonzero(which)
         ok, x0, pd0 = initial_state(zT[:, sel], vT[:, sel], lost[sel], self.config, isotropic=True)
         good = sel[ok]
@@ -690,7 +750,16 @@ class FleetFilter:
         self._samples[slots, 0] += 1
         accepted[good] = True
 
-    def _predict_update(self, slots, t_s, zT, vT, lost, mask_out, reason_out) -> None:
+    def _predict_update(
+        self,
+        slots: slice | np.ndarray,
+        t_s: np.ndarray,
+        zT: np.ndarray,
+        vT: np.ndarray,
+        lost: np.ndarray,
+        mask_out: np.ndarray,
+        reason_out: np.ndarray,
+    ) -> None:
         """Predict and fuse; ``slots`` is a slice (arrays are views) or an index array."""
         view = isinstance(slots, slice)
         X = self._x[:, :, slots]  # (3 comp, 3 axis, B)
@@ -774,6 +843,6 @@ class FleetFilter:
             hist = np.bincount((flat % B) * nr + (code - 1), minlength=nr * B).reshape(B, nr)
             self._masked[slots] += hist
 
-    def _coef_of(self, Fe):
+    def _coef_of(self, Fe: Entries) -> list[list[np.ndarray | None]]:
         pat = self._pattern
         return [[None if pat[i][j] == 1 else Fe.get((i, j)) for j in range(3)] for i in range(3)]

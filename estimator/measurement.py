@@ -37,9 +37,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig, NoiseConfig
 from estimator.errors import EstimatorShapeError
-from dialect.angles import wrap_angle
 
 #: Names of the eight measurement components, in order.
 COMPONENTS: tuple[str, ...] = (
@@ -167,7 +167,7 @@ def _variances(noise: NoiseConfig) -> np.ndarray:
 def sensor_variances(noise: NoiseConfig) -> np.ndarray:
     """Variances of the eight components with body accelerations, (8,)."""
     s_ax, s_ay = noise.accel_sigma_mps2
-    return (
+    variances: np.ndarray = (
         np.array(
             [
                 noise.position_sigma_m,
@@ -182,6 +182,7 @@ def sensor_variances(noise: NoiseConfig) -> np.ndarray:
         )
         ** 2
     )
+    return variances
 
 
 def _precheck(
@@ -199,7 +200,13 @@ def _precheck(
     return ok, finite
 
 
-def _reasons(mask, validT, finite, lost, no_h) -> np.ndarray:
+def _reasons(
+    mask: np.ndarray,
+    validT: np.ndarray,
+    finite: np.ndarray,
+    lost: np.ndarray,
+    no_h: np.ndarray | None,
+) -> np.ndarray:
     # int8 arithmetic instead of np.where over (8, B): where(c, a, b) = b + c (a - b) with
     # c a bool viewed as 0/1, ~1 ns per element faster each, and exact on small integers.
     code = finite.view(np.int8) * np.int8(GATE - NONFINITE)
@@ -219,10 +226,19 @@ def _reasons(mask, validT, finite, lost, no_h) -> np.ndarray:
     code[_IAX] = na
     code[_IAY] = nb
     code *= (~mask).view(np.int8)  # OK (0) where used
-    return code
+    out: np.ndarray = code
+    return out
 
 
-def _rotate(ax, ay, heading, hvar, noise: NoiseConfig, isotropic: bool):
+def _rotate(
+    ax: np.ndarray,
+    ay: np.ndarray,
+    heading: np.ndarray,
+    hvar: np.ndarray | float,
+    noise: NoiseConfig,
+    isotropic: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Body accelerations to east/north and their variances; ``rxy`` None when isotropic."""
     c = np.cos(heading)
     s = np.sin(heading)
     s2_ax, s2_ay = (v * v for v in noise.accel_sigma_mps2)

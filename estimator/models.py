@@ -37,6 +37,8 @@ from estimator.errors import EstimatorConfigError, EstimatorShapeError
 
 # Structural pattern of a 3×3 block of F: 0 = always zero, 1 = always one, 2 = varies.
 Pattern = tuple[tuple[int, int, int], tuple[int, int, int], tuple[int, int, int]]
+#: Matrix entries by (row, column) of the 3 x 3 per-axis block, each (3 axes, B).
+Entries = dict[tuple[int, int], np.ndarray]
 
 _N_TERMS = 32
 _SERIES_MAX_U = 2.0
@@ -130,7 +132,7 @@ class ProcessModel(Protocol):
         """F and Q blocks for time steps ``dt`` (B,), s; both shaped (3, 3, 3, B)."""
         ...
 
-    def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
+    def entries(self, dt: np.ndarray) -> tuple[Entries, Entries]:
         """Non-constant F entries and unique Q entries, each (3, B); see DragModel."""
         ...
 
@@ -164,7 +166,7 @@ class _BlockModel:
             )
         return dt
 
-    def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
+    def entries(self, dt: np.ndarray) -> tuple[Entries, Entries]:
         raise NotImplementedError
 
     def blocks(self, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -194,7 +196,7 @@ class _BlockModel:
             Q[s, s] = Q3[:, :, a, 0]
         return F, Q
 
-    def _white_jerk_Q(self, dt: np.ndarray) -> dict:
+    def _white_jerk_Q(self, dt: np.ndarray) -> Entries:
         T = dt[None, :]
         q = self.q[:, None]
         return {
@@ -268,7 +270,7 @@ class DragModel(_BlockModel):
             kmax=self._kmax,
         )
 
-    def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
+    def entries(self, dt: np.ndarray) -> tuple[Entries, Entries]:
         """Non-constant entries of the F and Q blocks, each a (3, B) array (axis, b).
 
         Returns
@@ -336,7 +338,7 @@ class PaperModel(_BlockModel):
     name = "paper"
     pattern: Pattern = ((1, 2, 0), (0, 1, 2), (0, 2, 0))
 
-    def entries(self, dt: np.ndarray) -> tuple[dict, dict]:
+    def entries(self, dt: np.ndarray) -> tuple[Entries, Entries]:
         dt = self._check_dt(dt)
         B = dt.size
         T = np.broadcast_to(dt, (3, B))

@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
+from dialect.angles import wrap_angle
 from estimator.config import NoiseConfig
 from estimator.errors import EstimatorShapeError
-from dialect.angles import wrap_angle
 
 
 def estimate_sigma(

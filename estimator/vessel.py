@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorStateError
-from dialect.angles import wrap_angle
 from estimator.kalman import H_SELECT, predict, update
 from estimator.measurement import (
     REASONS,
@@ -128,7 +128,7 @@ class VesselFilter:
 
     def predict_to(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Predicted ``(x, P)`` at ``t_s`` without changing the filter."""
-        if self.x is None:
+        if self.x is None or self.P is None or self.t_s is None:
             raise EstimatorStateError(
                 "predict_to: filter not initialised (no sample with a valid position yet)"
             )
@@ -145,7 +145,7 @@ class VesselFilter:
         zT = m.z[:, None]
         vT = m.valid[:, None]
         lost = np.array([m.lost])
-        if self.x is None:
+        if self.x is None or self.P is None or self.t_s is None:
             ok, x0, pd0 = initial_state(zT, vT, lost, self.config, isotropic=False)
             if not ok[0]:
                 self._samples["uninitialised"] += 1
