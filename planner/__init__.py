@@ -3,6 +3,7 @@ into sub-waypoints evenly spaced in arc length, plus survey patterns, geodetic m
 geofence checks. Pure geometry: no MAVLink, no sockets.
 """
 
+from dialect.angles import wrap_angle
 from planner.errors import (
     GeofenceViolationError,
     MissionFileError,
@@ -16,7 +17,6 @@ from planner.geodesy import GeoOrigin, to_geodetic, to_local
 from planner.geofence import check_geofence, load_geofence
 from planner.limits import VehicleLimits
 from planner.mission import Mission, bundled_mission_path, load_mission, plan_mission
-from dialect.angles import wrap_angle
 from planner.path import PlannedPath, plan_path
 from planner.pieces import PathPieces, TurnRecord
 from planner.survey import survey_lines, survey_waypoints

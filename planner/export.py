@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ def write_csv(path: PlannedPath, file: str | Path) -> None:
     )
 
 
-def to_geojson(path: PlannedPath) -> dict:
+def to_geojson(path: PlannedPath) -> dict[str, Any]:
     """GeoJSON FeatureCollection of the path (needs lat/lon: see ``with_geodetic``)."""
     if path.lat_deg is None or path.lon_deg is None or path.origin is None:
         raise PlannerInputError(
@@ -52,7 +53,7 @@ def to_geojson(path: PlannedPath) -> dict:
         )
     origin = path.origin
     wlat, wlon = to_geodetic(path.waypoints_xy_m[:, 0], path.waypoints_xy_m[:, 1], origin)
-    feats: list[dict] = [
+    feats: list[dict[str, Any]] = [
         {
             "type": "Feature",
             "geometry": {

@@ -141,7 +141,8 @@ class FileAccess:
         return [Path(folder) / p for folder in self.folders or ()]
 
     def _inside(self, real: Path) -> bool:
-        roots = [Path(os.path.realpath(f)) for f in (*(self.folders or ()), bundled_path(""))]
+        roots = [Path(os.path.realpath(f)) for f in self.folders or ()]
+        roots.append(Path(os.path.realpath(bundled_path(""))))
         return any(real == root or root in real.parents for root in roots)
 
     def _refused(self, label: str, what: str) -> FileRefusedError:

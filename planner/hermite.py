@@ -50,7 +50,7 @@ def apply_hermite(
         if turn.kind == "none":
             out.append(turn)
             continue
-        names = sorted(turn.key_s_m, key=turn.key_s_m.get)
+        names = sorted(turn.key_s_m, key=lambda nm: turn.key_s_m[nm])
         knots = np.array([turn.key_s_m[nm] for nm in names])
         pts = np.array([turn.key_points[nm] for nm in names])
         _, _, heads, _ = pieces.evaluate(knots)

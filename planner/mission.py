@@ -193,7 +193,7 @@ def load_mission(source: str | Path, files: FileAccess = TRUSTED) -> Mission:
 
 
 def _number(
-    table: dict, key: str, where: str, required: bool = True, default: float = 0.0
+    table: dict[str, Any], key: str, where: str, required: bool = True, default: float = 0.0
 ) -> float:
     if key not in table:
         if required:
@@ -256,7 +256,7 @@ def _points(items: Any, origin: GeoOrigin, where: str) -> np.ndarray:
     return out
 
 
-def _common(doc: dict, where: str) -> dict[str, Any]:
+def _common(doc: dict[str, Any], where: str) -> dict[str, Any]:
     spacing = _number(doc, "spacing_m", where, required=False, default=1.0)
     if spacing <= 0:
         raise MissionFileError(f"{where}.spacing_m = {spacing} must be > 0")
@@ -276,7 +276,7 @@ def _finish(
     origin: GeoOrigin,
     waypoints: np.ndarray,
     limits: VehicleLimits,
-    common: dict,
+    common: dict[str, Any],
     f: OpenedFile,
     files: FileAccess,
 ) -> Mission:
@@ -301,7 +301,7 @@ def _finish(
     )
 
 
-def _mission_from_toml(doc: dict, f: OpenedFile, files: FileAccess) -> Mission:
+def _mission_from_toml(doc: dict[str, Any], f: OpenedFile, files: FileAccess) -> Mission:
     where = f.label
     known = {"name", "closed", "spacing_m", "geofence", "origin", "limits", "waypoint", "survey"}
     unknown = sorted(set(doc) - known)
@@ -344,7 +344,7 @@ def _survey(table: Any, origin: GeoOrigin, where: str) -> np.ndarray:
 
 def _mission_from_geojson(doc: Any, f: OpenedFile, files: FileAccess) -> Mission:
     where = f.label
-    props: dict = {}
+    props: dict[str, Any] = {}
     geom = doc
     if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
         feats = [

@@ -105,7 +105,7 @@ class PlannedPath:
     def evaluate(self, s_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Exact ``x_m, y_m, heading_rad`` (wrapped), ``curvature_1pm`` at arc lengths ``s_m``."""
         x, y, th, k = self.pieces.evaluate(np.atleast_1d(s_m))
-        return x, y, wrap_angle(th), k
+        return x, y, np.asarray(wrap_angle(th)), k
 
     def with_geodetic(self, origin: GeoOrigin) -> PlannedPath:
         """A copy with ``lat_deg``/``lon_deg`` filled in, the local frame ENU at ``origin``."""
@@ -149,7 +149,8 @@ def _validate_waypoints(waypoints_xy_m: np.ndarray) -> np.ndarray:
 
 
 def _span_distance(s: np.ndarray, s_lo: float, s_hi: float) -> np.ndarray:
-    return np.maximum(np.maximum(s_lo - s, s - s_hi), 0.0)
+    distance: np.ndarray = np.maximum(np.maximum(s_lo - s, s - s_hi), 0.0)
+    return distance
 
 
 def _sample_grid(total_m: float, spacing_m: float) -> np.ndarray:
@@ -252,7 +253,7 @@ def plan_path(
             "no turn can be tangent to both legs; add a waypoint beside it to make a U-turn"
         )
     has_turn = np.abs(eps) >= COLLINEAR_TOLERANCE_RAD
-    for j in np.flatnonzero(~has_turn[: n_legs if closed else n_legs - 1]):
+    for j in np.flatnonzero(~has_turn[: n_legs if closed else n_legs - 1]).tolist():
         notes.append(f"waypoint {(j + 1) % n} is collinear with its neighbours: no turn")
     eps = np.where(has_turn, eps, 0.0)
     abs_eps = np.abs(eps)
@@ -273,14 +274,14 @@ def plan_path(
         if impossible.any():
             j = int(np.argmax(impossible))
             k = (j + 1) % n
-            need = float(ts_min[j] + te_min[j])
+            least_m = float(ts_min[j] + te_min[j])
             raise PlannerLegTooShortError(
                 f"leg {j} (waypoint {j} → {k}) is {ell[j]:.3f} m long but its turns need "
-                f"{need:.3f} m even at min_speed_mps = {lim.min_speed_mps:g} m/s "
+                f"{least_m:.3f} m even at min_speed_mps = {lim.min_speed_mps:g} m/s "
                 f"(cruise needs {t_start[j] + t_end[j]:.3f} m)",
                 j,
                 float(ell[j]),
-                need,
+                least_m,
             )
         # Share what a short leg has beyond the minimum-speed demand in proportion to how
         # much each end would like to have in addition.
@@ -379,7 +380,7 @@ def plan_path(
     corner_legs = legs if closed else legs[:-1]
     lowered = has_turn & (speed < cruise)
     speed_ref = np.full(s.shape, cruise)
-    for j in np.flatnonzero(lowered):
+    for j in np.flatnonzero(lowered).tolist():
         dist = _span_distance(s, s_a[j], s_e[j])
         if closed:
             dist = np.minimum(
@@ -452,7 +453,7 @@ def plan_path(
         s_m=_readonly(s),
         x_m=_readonly(x),
         y_m=_readonly(y),
-        heading_rad=_readonly(wrap_angle(th)),
+        heading_rad=_readonly(np.asarray(wrap_angle(th))),
         curvature_1pm=_readonly(kap),
         speed_mps=_readonly(speed_ref),
         waypoints_xy_m=_readonly(p),

@@ -9,6 +9,7 @@ speed reference against arc length.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +25,7 @@ _KEY_POINT_MEANING = {
 }
 
 
-def plot_path(path: PlannedPath, file: str | Path, geofence=None, title: str = "") -> None:
+def plot_path(path: PlannedPath, file: str | Path, geofence: Any = None, title: str = "") -> None:
     """Render ``path`` (and optional local-frame shapely ``geofence``) to an image file."""
     import matplotlib
 

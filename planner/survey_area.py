@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import numpy as np
 import shapely
@@ -29,7 +30,8 @@ from planner.errors import PlannerInputError
 from planner.limits import VehicleLimits
 from planner.turns import turn_shape
 
-Region = Polygon | MultiPolygon
+#: A survey area or the water: a shapely polygon or multipolygon.
+Region: TypeAlias = Polygon | MultiPolygon
 #: Shortest survey line kept, m: a shorter piece costs two turns for nothing measurable.
 MIN_LINE_M = 0.5
 #: Smallest corner of a strip left uncovered by the lines that gets an infill line, m².
@@ -128,9 +130,10 @@ class SurveyLines:
     def length_m(self) -> np.ndarray:
         """Length of each line, m, shape (K,)."""
         d = self.xy_m[:, 1] - self.xy_m[:, 0]
-        return np.hypot(d[:, 0], d[:, 1])
+        length: np.ndarray = np.hypot(d[:, 0], d[:, 1])
+        return length
 
-    def subset(self, index) -> SurveyLines:
+    def subset(self, index: np.ndarray | slice | list[int]) -> SurveyLines:
         """The lines at positions ``index`` (in that order)."""
         idx = np.asarray(index, dtype=int)
         return SurveyLines(

@@ -44,24 +44,27 @@ def track_curvature_1pm(xy_m: np.ndarray, baseline_m: float = 15.0) -> np.ndarra
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
 
     def at(offset: float) -> np.ndarray:
-        return np.clip(
+        index: np.ndarray = np.clip(
             np.searchsorted(s, s + offset, side="left" if offset > 0 else "right")
             - (0 if offset > 0 else 1),
             0,
             n - 1,
         )
+        return index
 
     def bend(i0: np.ndarray, i1: np.ndarray, i2: np.ndarray) -> np.ndarray:
         d1, d2 = xy[i1] - xy[i0], xy[i2] - xy[i1]
         l1, l2 = np.hypot(*d1.T), np.hypot(*d2.T)
         ok = (l1 > 0.5 * baseline_m) & (l2 > 0.5 * baseline_m)
         ang = np.abs(np.arctan2(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0], (d1 * d2).sum(axis=1)))
-        return np.where(ok, ang / np.maximum(0.5 * (l1 + l2), 1e-9), 0.0)
+        curvature: np.ndarray = np.where(ok, ang / np.maximum(0.5 * (l1 + l2), 1e-9), 0.0)
+        return curvature
 
     here = np.arange(n)
     behind = bend(at(-2 * baseline_m), at(-baseline_m), here)
     ahead = bend(here, at(baseline_m), at(2 * baseline_m))
-    return np.minimum(behind, ahead)
+    least: np.ndarray = np.minimum(behind, ahead)
+    return least
 
 
 def swath_footprint(
@@ -153,7 +156,7 @@ class LineCoverage:
 
 def line_coverage(
     lines: SurveyLines,
-    cells: list,
+    cells: list[Polygon],
     footprint: Region | Polygon,
     min_holiday_m2: float = MIN_HOLIDAY_M2,
     indices: list[int] | None = None,
@@ -230,7 +233,7 @@ def cross_track_stats(
     s, c = rel @ u, rel @ n
     m = (s >= 0) & (s <= length) & (np.abs(c) <= half_width_m)
     if len(xy) >= 2:
-        step = np.gradient(xy, axis=0)  # the track's direction at each sample
+        step = np.asarray(np.gradient(xy, axis=0))  # the track's direction at each sample
         norm = np.hypot(step[:, 0], step[:, 1])
         m &= np.abs(step @ u) >= np.cos(max_off_rad) * np.maximum(norm, 1e-9)
     if not m.any():

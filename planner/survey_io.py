@@ -65,7 +65,7 @@ def _read_json(f: OpenedFile) -> Any:
 
 
 def _lonlat_centre(doc: Any) -> GeoOrigin:
-    coords: list = []
+    coords: list[list[float]] = []
 
     def walk(x: Any) -> None:
         if isinstance(x, list) and len(x) >= 2 and all(isinstance(c, (int, float)) for c in x[:2]):
@@ -111,7 +111,7 @@ def load_area(
         if doc.get("type") == "FeatureCollection" and isinstance(doc.get("features"), list)
         else [doc]
     )
-    parts: dict[str, list] = {"area": [], "water": [], "exclude": []}
+    parts: dict[str, list[Any]] = {"area": [], "water": [], "exclude": []}
     for i, f in enumerate(feats):
         role = (f.get("properties") or {}).get("role", "area") if isinstance(f, dict) else "area"
         if role not in parts:

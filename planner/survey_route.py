@@ -87,7 +87,8 @@ class Transits:
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         segs = shapely.linestrings(np.stack([a, b], axis=1))
         same = np.hypot(*(a - b).T) < 1e-9
-        return same | shapely.covers(self.water, segs)
+        inside: np.ndarray = same | shapely.covers(self.water, segs)
+        return inside
 
     def distance_m(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Shortest transit from each ``a[k]`` to ``b[k]``, m (inf: none), shape (K,)."""
@@ -96,7 +97,8 @@ class Transits:
         blocked = np.flatnonzero(~self.visible(a, b))
         for k in blocked.tolist():
             out[k] = self._via_nodes(a[k], b[k])[0]
-        return out
+        distance: np.ndarray = out
+        return distance
 
     def _via_nodes(self, p: np.ndarray, q: np.ndarray) -> tuple[float, list[int]]:
         n = len(self.nodes)
@@ -140,7 +142,10 @@ class Transits:
 
 
 def line_ends(
-    lines: SurveyLines, forward: np.ndarray, run_out: float, index: np.ndarray | None = None
+    lines: SurveyLines,
+    forward: np.ndarray | bool,
+    run_out: float,
+    index: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Run-in and run-out points of lines ``index`` (default all) sailed forwards (start → end)
     or backwards (``forward`` per line of ``index``), shape (len(index), 2) each."""
@@ -223,7 +228,7 @@ def _approach(
     run_out: float,
     transits: Transits,
     limits: VehicleLimits,
-) -> list | None:
+) -> list[np.ndarray] | None:
     """Side points before a run-in the boat cannot turn onto from where it comes (it would head
     back against the line, or is too close): the first of a few candidates off to either side
     whose turns fit their legs and that stay in the water; ``[]`` if the direct way fits, None
@@ -251,7 +256,7 @@ def _square_in(
     run_out: float,
     transits: Transits,
     limits: VehicleLimits,
-) -> list | None:
+) -> list[np.ndarray] | None:
     """A transit from ``origin`` to a point abeam of the run-in ``entry`` (the line runs along
     ``d`` from it), then a 90° turn onto the line: for a run-in with no room before it (an
     island or a shore just behind it, as where a line ends next to an island), where the side
@@ -280,7 +285,11 @@ def _square_in(
 
 
 def on_line(
-    lines: SurveyLines, visit: Visit, xy_m, heading_rad: float | None, run_out: float
+    lines: SurveyLines,
+    visit: Visit,
+    xy_m: np.ndarray | tuple[float, float],
+    heading_rad: float | None,
+    run_out: float,
 ) -> bool:
     """Whether a boat at ``xy_m`` heading ``heading_rad`` (rad CCW from east; None: unknown) is
     already sailing ``visit``'s line its way: within a quarter spacing of it, between its run-in

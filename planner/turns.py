@@ -80,12 +80,13 @@ class TurnShape:
     @property
     def length_m(self) -> np.ndarray:
         """Arc length of the whole turn from A to E, m."""
-        return 2.0 * self.clothoid_m + self.arc_m
+        length: np.ndarray = 2.0 * self.clothoid_m + self.arc_m
+        return length
 
 
 def turn_shape(
     abs_eps_rad: np.ndarray,
-    speed_mps: np.ndarray,
+    speed_mps: np.ndarray | float,
     lateral_accel_mps2: float,
     yaw_accel_radps2: float,
 ) -> TurnShape:
@@ -141,7 +142,7 @@ def turn_shape(
 
 def tangent_length_m(
     abs_eps_rad: np.ndarray,
-    speed_mps: np.ndarray,
+    speed_mps: np.ndarray | float,
     lateral_accel_mps2: float,
     yaw_accel_radps2: float,
 ) -> np.ndarray:
