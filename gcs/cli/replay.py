@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _standard_tlog(args: argparse.Namespace, cfg) -> int:
+    from gcs.errors import ConfigError
     from gcs.standard_tlog import write_standard_tlog
 
     if not args.time_scale > 0:

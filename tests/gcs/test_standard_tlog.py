@@ -131,3 +131,10 @@ def test_the_source_is_never_replaced_and_a_bad_one_leaves_no_output(tmp_path: P
     broken = _replay("--standard-tlog", str(out), str(bad))
     assert broken.returncode == 2 and "bad.tlog" in broken.stderr and "Traceback" not in broken.stderr
     assert not out.exists() and not (tmp_path / "out.tlog.part").exists()
+
+
+def test_a_time_scale_that_is_not_positive_is_refused_by_name(tmp_path: Path) -> None:
+    src, out = _tlog(tmp_path / "run.tlog"), tmp_path / "out.tlog"
+    refused = _replay("--standard-tlog", str(out), "--time-scale", "0", str(src))
+    assert refused.returncode == 2 and "--time-scale 0" in refused.stderr
+    assert "Traceback" not in refused.stderr and not out.exists()
