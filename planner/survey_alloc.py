@@ -263,28 +263,13 @@ def _plan_blocks(
             visits = [
                 Visit(v.line, not v.forward) for v in reversed(visits)
             ]  # it is on the far end's line
+        boat_args = (np.asarray(boat.xy_m, float), boat.limits, st.run_out, st.transits)
         try:
-            path, ts, te = plan_route(
-                lines,
-                visits,
-                np.asarray(boat.xy_m, float),
-                boat.limits,
-                st.run_out,
-                st.transits,
-                heading_rad=boat.heading_rad,
-            )
+            path, ts, te = plan_route(lines, visits, *boat_args, heading_rad=boat.heading_rad)
         except PlannerError:
             # the approach to this end does not fit the boat's turns from where it is: the other end
             visits = [Visit(v.line, not v.forward) for v in reversed(visits)]
-            path, ts, te = plan_route(
-                lines,
-                visits,
-                np.asarray(boat.xy_m, float),
-                boat.limits,
-                st.run_out,
-                st.transits,
-                heading_rad=boat.heading_rad,
-            )
+            path, ts, te = plan_route(lines, visits, *boat_args, heading_rad=boat.heading_rad)
         out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
         lo = hi
     return sorted(out, key=lambda p: p.vessel)
