@@ -20,15 +20,15 @@ from simulator.vehicle.state import MISSION_PATH_ID, BoatState
 from simulator.vehicle.telemetry import ARDUPILOT_INTERVALS_S, STANDARD_STREAMS
 
 __all__ = [
-           "ARDUPILOT_INTERVALS_S",
-           "MISSION_PATH_ID",
-           "STANDARD_STREAMS",
-           "BoatState",
-           "MissionItem",
-           "MissionServer",
-           "Param",
-           "RoverMode",
-           "VehicleConfig",
-           "VehicleCore",
-           "VehicleGuidance",
+    "ARDUPILOT_INTERVALS_S",
+    "MISSION_PATH_ID",
+    "STANDARD_STREAMS",
+    "BoatState",
+    "MissionItem",
+    "MissionServer",
+    "Param",
+    "RoverMode",
+    "VehicleConfig",
+    "VehicleCore",
+    "VehicleGuidance",
 ]
