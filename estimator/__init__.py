@@ -7,6 +7,7 @@ when available, numpy otherwise), consistency metrics, noise estimation, and the
 stock autopilot's reported position (:mod:`estimator.autopilot`).
 """
 
+from dialect.angles import wrap_angle
 from estimator.autopilot import AutopilotNoise, autopilot_config
 from estimator.config import EstimatorConfig, InitConfig, ModelConfig, NoiseConfig
 from estimator.errors import (
@@ -17,17 +18,39 @@ from estimator.errors import (
     EstimatorVesselError,
 )
 from estimator.fleet import FleetFilter, FleetStepResult
-from estimator.kalman import UpdateInfo, predict, update, wrap_angle
+from estimator.kalman import UpdateInfo, predict, update
 from estimator.measurement import COMPONENTS, REASONS, STATE, Measurement
 from estimator.models import DragModel, PaperModel, make_model
 from estimator.reorder import ReorderBuffer
 from estimator.vessel import H, StepInfo, VesselFilter
 
 __all__ = [
-    "COMPONENTS", "REASONS", "STATE", "H",
-    "AutopilotNoise", "DragModel", "EstimatorConfig", "EstimatorConfigError", "EstimatorError",
-    "EstimatorShapeError", "EstimatorStateError", "EstimatorVesselError", "FleetFilter",
-    "FleetStepResult", "InitConfig", "Measurement", "ModelConfig", "NoiseConfig",
-    "PaperModel", "ReorderBuffer", "StepInfo", "UpdateInfo", "VesselFilter",
-    "autopilot_config", "make_model", "predict", "update", "wrap_angle",
+    "COMPONENTS",
+    "REASONS",
+    "STATE",
+    "AutopilotNoise",
+    "DragModel",
+    "EstimatorConfig",
+    "EstimatorConfigError",
+    "EstimatorError",
+    "EstimatorShapeError",
+    "EstimatorStateError",
+    "EstimatorVesselError",
+    "FleetFilter",
+    "FleetStepResult",
+    "H",
+    "InitConfig",
+    "Measurement",
+    "ModelConfig",
+    "NoiseConfig",
+    "PaperModel",
+    "ReorderBuffer",
+    "StepInfo",
+    "UpdateInfo",
+    "VesselFilter",
+    "autopilot_config",
+    "make_model",
+    "predict",
+    "update",
+    "wrap_angle",
 ]

@@ -15,9 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorStateError
-from estimator.kalman import H_SELECT, predict, update, wrap_angle
+from estimator.kalman import H_SELECT, predict, update
 from estimator.measurement import (
     REASONS,
     Measurement,
@@ -94,8 +95,10 @@ class VesselFilter:
         self.t_s: float | None = None
         if x0 is not None:
             self.x = np.array(x0, dtype=float).reshape(9)
-            self.P = np.array(P0, dtype=float).reshape(9, 9) if P0 is not None else np.diag(
-                np.asarray(self.config.init.sigma) ** 2
+            self.P = (
+                np.array(P0, dtype=float).reshape(9, 9)
+                if P0 is not None
+                else np.diag(np.asarray(self.config.init.sigma) ** 2)
             )
             self.t_s = float(t0_s) if t0_s is not None else 0.0
         self._transitions: dict[float, tuple[np.ndarray, np.ndarray]] = {}
@@ -125,8 +128,10 @@ class VesselFilter:
 
     def predict_to(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """Predicted ``(x, P)`` at ``t_s`` without changing the filter."""
-        if self.x is None:
-            raise EstimatorStateError("predict_to: filter not initialised (no sample with a valid position yet)")
+        if self.x is None or self.P is None or self.t_s is None:
+            raise EstimatorStateError(
+                "predict_to: filter not initialised (no sample with a valid position yet)"
+            )
         F, Q = self.model.transition(max(0.0, t_s - self.t_s))
         return predict(self.x, self.P, F, Q)
 
@@ -140,7 +145,7 @@ class VesselFilter:
         zT = m.z[:, None]
         vT = m.valid[:, None]
         lost = np.array([m.lost])
-        if self.x is None:
+        if self.x is None or self.P is None or self.t_s is None:
             ok, x0, pd0 = initial_state(zT, vT, lost, self.config, isotropic=False)
             if not ok[0]:
                 self._samples["uninitialised"] += 1
@@ -157,7 +162,13 @@ class VesselFilter:
         F, Q = self._transition(dt)
         x, P = predict(self.x, self.P, F, Q)
         prep = prepare(
-            zT, vT, lost, x[:8, None], np.diag(P)[:8, None], self.config, self.gate_threshold,
+            zT,
+            vT,
+            lost,
+            x[:8, None],
+            np.diag(P)[:8, None],
+            self.config,
+            self.gate_threshold,
             isotropic=False,
         )
         R = np.diag(prep.r[:, 0])
