@@ -34,16 +34,19 @@ from __future__ import annotations
 
 import importlib
 import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorConfigError, EstimatorShapeError, EstimatorVesselError
-from estimator.kalman import wrap_angle
 from estimator.measurement import REASONS, initial_state, prepare, sensor_variances
-from estimator.models import DragModel, make_model
+from estimator.models import DragModel, Entries, make_model
 
 #: Environment variable choosing the default backend of :class:`FleetFilter`.
 BACKEND_ENV = "OCEANO_ESTIMATOR_BACKEND"
@@ -87,15 +90,26 @@ class FleetStepResult:
 _CHUNK = 1024  # vessels per pass of the fleet step (keeps temporaries in L2)
 
 
-def _outputs(n: int, alloc=np.empty) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _outputs(
+    n: int, alloc: Callable[..., np.ndarray] = np.empty
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(accepted, late, mask, reason)`` arrays for ``n`` samples."""
-    return (alloc(n, dtype=bool), alloc(n, dtype=bool), alloc((n, 8), dtype=bool),
-            alloc((n, 8), dtype=np.int8))
+    return (
+        alloc(n, dtype=bool),
+        alloc(n, dtype=bool),
+        alloc((n, 8), dtype=bool),
+        alloc((n, 8), dtype=np.int8),
+    )
+
+
 _NO_FQ = np.zeros((0, 3, 15))  # the compiled kernel evaluates the model itself
 _NO_OUT = np.zeros((0, 9))  # no per-sample posteriors wanted
 
+#: A term of :func:`_lin`: (coefficient, value); a None coefficient is 1.
+Term = tuple[np.ndarray | float | None, np.ndarray]
 
-def _lin(terms, *, acc=None, own=False):
+
+def _lin(terms: Sequence[Term], *, acc: np.ndarray | None = None, own: bool = False) -> np.ndarray:
     """``acc + Σ coef * value`` (coef None means 1), accumulated in place.
 
     ``acc`` must be an array the caller owns. Without it, the result may alias an input
@@ -112,10 +126,12 @@ def _lin(terms, *, acc=None, own=False):
         else:
             t = coef * val
             acc += t
+    if acc is None:  # no terms: the callers always pass some
+        raise EstimatorShapeError("_lin: no terms to add")
     return acc
 
 
-def _lin_into(terms, out, tmp):
+def _lin_into(terms: Sequence[Term], out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
     """``out = Σ coef * value`` (coef None means 1), in the same order of operations as
     :func:`_lin`; ``tmp`` is scratch of ``out``'s shape."""
     (coef, val), rest = terms[0], terms[1:]
@@ -178,12 +194,14 @@ class FleetFilter:
         The backend in use, ``"numba"`` or ``"numpy"``.
     """
 
-    def __init__(self, config: EstimatorConfig | None = None, capacity: int = 16,
-                 backend: str | None = None) -> None:
+    def __init__(
+        self, config: EstimatorConfig | None = None, capacity: int = 16, backend: str | None = None
+    ) -> None:
         self.config = config or EstimatorConfig()
         self.model = make_model(self.config.model)
         self.gate_threshold = self.config.gate_threshold
-        self._kernel = _load_kernel(backend)
+        # the compiled module, loaded by name: its functions are numba's, typed by their signature
+        self._kernel: Any = _load_kernel(backend)
         self.backend = "numpy" if self._kernel is None else "numba"
         if self._kernel is not None:
             self._kernel_args = self._kernel_constants()
@@ -199,8 +217,8 @@ class FleetFilter:
         pat = self.model.pattern
         self._pattern = pat
         self._cols = [[j for j in range(3) if pat[i][j]] for i in range(3)]
-        # FP[i, k] is read by the unique entries (i, l), l >= i, for k in cols[l]
-        self._fp_cols = [sorted({k for l in range(i, 3) for k in self._cols[l]}) for i in range(3)]
+        # FP[i, k] is read by the unique entries (i, j), j >= i, for k in cols[j]
+        self._fp_cols = [sorted({k for j in range(i, 3) for k in self._cols[j]}) for i in range(3)]
 
     # ----------------------------------------------------------------- slots
     def _grow(self, need: int) -> None:
@@ -208,10 +226,12 @@ class FleetFilter:
         if need <= cap:
             return
         new = max(need, 2 * cap)
-        def pad(a, axis):
+
+        def pad(a: np.ndarray, axis: int) -> np.ndarray:
             shape = list(a.shape)
             shape[axis] = new - cap
             return np.concatenate([a, np.zeros(shape, dtype=a.dtype)], axis=axis)
+
         self._x = pad(self._x, 2)
         self._P = pad(self._P, 2)
         self._t = pad(self._t, 0)
@@ -221,7 +241,9 @@ class FleetFilter:
         self._samples = pad(self._samples, 0)
         self._stamp = pad(self._stamp, 0)
 
-    def add(self, x0: np.ndarray | None = None, P0: np.ndarray | None = None, t0_s: float | None = None) -> int:
+    def add(
+        self, x0: np.ndarray | None = None, P0: np.ndarray | None = None, t0_s: float | None = None
+    ) -> int:
         """Add a vessel; return its slot index.
 
         Without ``x0`` the vessel initialises from its first sample with a valid
@@ -239,14 +261,18 @@ class FleetFilter:
         self._samples[i] = 0
         if x0 is not None:
             x0 = np.asarray(x0, dtype=float).reshape(9)
-            P0 = np.diag(np.asarray(self.config.init.sigma) ** 2) if P0 is None else np.asarray(P0, float)
+            P0 = (
+                np.diag(np.asarray(self.config.init.sigma) ** 2)
+                if P0 is None
+                else np.asarray(P0, float)
+            )
             if P0.shape != (9, 9):
                 raise EstimatorShapeError(f"P0 has shape {P0.shape}, expected (9, 9)")
             blockmask = np.kron(np.eye(3), np.ones((3, 3))).astype(bool)
             if np.any(P0[~blockmask] != 0.0):
                 raise EstimatorShapeError("P0 must be block-diagonal over the (x, y, yaw) axes")
             for a in range(3):
-                self._x[:, a, i] = x0[3 * a:3 * a + 3]
+                self._x[:, a, i] = x0[3 * a : 3 * a + 3]
                 for n, (r, c) in enumerate(_UNIQUE):
                     self._P[n, a, i] = P0[3 * a + r, 3 * a + c]
             self._t[i] = 0.0 if t0_s is None else float(t0_s)
@@ -271,7 +297,9 @@ class FleetFilter:
     def _check(self, idx: np.ndarray) -> None:
         if idx.ndim != 1:
             raise EstimatorShapeError(f"indices has shape {idx.shape}, expected (B,)")
-        if idx.size and (idx.min() < 0 or idx.max() >= self._t.size or not np.all(self._active[idx])):
+        if idx.size and (
+            idx.min() < 0 or idx.max() >= self._t.size or not np.all(self._active[idx])
+        ):
             bad = [int(i) for i in idx if not (0 <= i < self._t.size and self._active[i])]
             raise EstimatorVesselError(f"indices {bad[:5]} are not active vessel slots")
 
@@ -339,7 +367,12 @@ class FleetFilter:
         # Contiguous ascending slots (the GCS steps its whole fleet) are distinct by
         # construction and are read and written through slices instead of gathers.
         contiguous = B > 0 and (B == 1 or bool(np.all(idx[1:] - idx[:-1] == 1)))
-        if contiguous and 0 <= idx[0] and idx[-1] < self._t.size and self._active[idx[0]:idx[-1] + 1].all():
+        if (
+            contiguous
+            and idx[0] >= 0
+            and idx[-1] < self._t.size
+            and self._active[idx[0] : idx[-1] + 1].all()
+        ):
             pass
         else:
             contiguous = False
@@ -364,12 +397,22 @@ class FleetFilter:
             c = slice(lo, hi)
             self._step_chunk(
                 slice(int(idx[lo]), int(idx[hi - 1]) + 1) if contiguous else idx[c],
-                idx[c], t_s[c], zT[:, c], vT[:, c], lost[c], accepted[c], late[c], mask[:, c], reason[:, c],
+                idx[c],
+                t_s[c],
+                zT[:, c],
+                vT[:, c],
+                lost[c],
+                accepted[c],
+                late[c],
+                mask[:, c],
+                reason[:, c],
             )
         return FleetStepResult(accepted=accepted, late=late, mask=mask.T, reason=reason.T)
 
     @staticmethod
-    def _batch(indices, t_s, z, valid, lost):
+    def _batch(
+        indices: ArrayLike, t_s: ArrayLike, z: ArrayLike, valid: ArrayLike, lost: ArrayLike | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         idx = np.asarray(indices, dtype=np.intp)
         B = idx.size
         t_s = np.asarray(t_s, dtype=float)
@@ -416,15 +459,28 @@ class FleetFilter:
             occurrence = np.empty(B, dtype=np.intp)
             occurrence[order] = np.arange(B) - np.repeat(starts, np.diff(np.r_[starts, B]))
             for k in range(int(occurrence.max(initial=-1)) + 1):
-                self._step_into(np.flatnonzero(occurrence == k), idx, t_s, z, valid, lost, outs, x_out, var_out)
+                self._step_into(
+                    np.flatnonzero(occurrence == k), idx, t_s, z, valid, lost, outs, x_out, var_out
+                )
         else:
             # the kernel writes every output of every sample it is given (NaN posteriors for
             # those it does not fuse): the first pass fills the result arrays directly
             outs = _outputs(B)
             x_out, var_out, was_left = np.empty((B, 9)), np.empty((B, 9)), np.empty(B, dtype=bool)
             idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
-            flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, *outs, was_left, ordered=True,
-                                     x_out=x_out, var_out=var_out)
+            flags = self._run_kernel(
+                idx,
+                t_s,
+                z,
+                valid,
+                lost,
+                _NO_FQ,
+                *outs,
+                was_left,
+                ordered=True,
+                x_out=x_out,
+                var_out=var_out,
+            )
             if flags < 0:
                 self._raise_kernel_error(flags, idx, t_s)
             pending = np.arange(B)  # samples the last kernel pass was given
@@ -439,17 +495,44 @@ class FleetFilter:
                 if not pending.size:
                     break
                 part = _outputs(pending.size)
-                xo, vo, was_left = np.empty((pending.size, 9)), np.empty((pending.size, 9)), np.empty(
-                    pending.size, dtype=bool)
-                flags = self._run_kernel(idx[pending], t_s[pending], z[pending], valid[pending], lost[pending],
-                                         _NO_FQ, *part, was_left, ordered=True, x_out=xo, var_out=vo)
+                xo, vo, was_left = (
+                    np.empty((pending.size, 9)),
+                    np.empty((pending.size, 9)),
+                    np.empty(pending.size, dtype=bool),
+                )
+                flags = self._run_kernel(
+                    idx[pending],
+                    t_s[pending],
+                    z[pending],
+                    valid[pending],
+                    lost[pending],
+                    _NO_FQ,
+                    *part,
+                    was_left,
+                    ordered=True,
+                    x_out=xo,
+                    var_out=vo,
+                )
                 for full, p in zip(outs, part):
                     full[pending] = p
                 x_out[pending], var_out[pending] = xo, vo
         accepted, late, mask, reason = outs
-        return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason, x=x_out, var=var_out)
+        return FleetStepResult(
+            accepted=accepted, late=late, mask=mask, reason=reason, x=x_out, var=var_out
+        )
 
-    def _step_into(self, sel, idx, t_s, z, valid, lost, outs, x_out, var_out) -> None:
+    def _step_into(
+        self,
+        sel: np.ndarray,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray,
+        outs: Sequence[np.ndarray],
+        x_out: np.ndarray,
+        var_out: np.ndarray,
+    ) -> None:
         """:meth:`step` on the samples ``sel`` (distinct vessels), written into ``outs``."""
         r = self.step(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel])
         for full, p in zip(outs, (r.accepted, r.late, r.mask, r.reason)):
@@ -459,7 +542,7 @@ class FleetFilter:
             x_out[acc], var_out[acc], _ = self.summary(idx[acc])
 
     # ------------------------------------------------------- compiled backend
-    def _kernel_constants(self) -> tuple:
+    def _kernel_constants(self) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
         """Model and measurement arguments of :func:`estimator._kernel.fleet_step`."""
         kern, model, cfg = self._kernel, self.model, self.config
         if isinstance(model, DragModel):
@@ -468,42 +551,120 @@ class FleetFilter:
         else:  # the paper model: closed-form entries, no series
             series = (kern.PAPER, np.zeros((1, 27)), np.zeros(1, dtype=np.int64), 0.0, np.inf, 0.0)
         r_acc = max(s * s for s in cfg.noise.accel_sigma_mps2)  # the isotropic bound
-        noise = (sensor_variances(cfg.noise), r_acc, cfg.max_heading_sigma_rad ** 2,
-                 np.asarray(cfg.init.sigma, dtype=float) ** 2)
+        noise = (
+            sensor_variances(cfg.noise),
+            r_acc,
+            cfg.max_heading_sigma_rad**2,
+            np.asarray(cfg.init.sigma, dtype=float) ** 2,
+        )
         return series + (model.k, model.q), noise
 
-    def _run_kernel(self, idx, t_s, z, valid, lost, fq, accepted, late, mask, reason, left,
-                    ordered=False, x_out=_NO_OUT, var_out=_NO_OUT) -> int:
-        (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar, init_var) = self._kernel_args
-        return self._kernel.fleet_step(
-            self._x, self._P, self._t, self._active, self._init, self._masked, self._samples, self._stamp,
-            idx, t_s, z, valid, lost,
-            kind, series, terms, per_u, max_u, kmax, k, q, fq,
-            var, r_acc, max_hvar, self.gate_threshold, init_var,
-            ordered,
-            accepted, late, mask, reason, left, x_out, var_out,
+    def _run_kernel(
+        self,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray,
+        fq: np.ndarray,
+        accepted: np.ndarray,
+        late: np.ndarray,
+        mask: np.ndarray,
+        reason: np.ndarray,
+        left: np.ndarray,
+        ordered: bool = False,
+        x_out: np.ndarray = _NO_OUT,
+        var_out: np.ndarray = _NO_OUT,
+    ) -> int:
+        (kind, series, terms, per_u, max_u, kmax, k, q), (var, r_acc, max_hvar, init_var) = (
+            self._kernel_args
         )
+        flags: int = self._kernel.fleet_step(
+            self._x,
+            self._P,
+            self._t,
+            self._active,
+            self._init,
+            self._masked,
+            self._samples,
+            self._stamp,
+            idx,
+            t_s,
+            z,
+            valid,
+            lost,
+            kind,
+            series,
+            terms,
+            per_u,
+            max_u,
+            kmax,
+            k,
+            q,
+            fq,
+            var,
+            r_acc,
+            max_hvar,
+            self.gate_threshold,
+            init_var,
+            ordered,
+            accepted,
+            late,
+            mask,
+            reason,
+            left,
+            x_out,
+            var_out,
+        )
+        return flags
 
-    def _step_compiled(self, idx, t_s, z, valid, lost) -> FleetStepResult:
+    def _step_compiled(
+        self, idx: np.ndarray, t_s: np.ndarray, z: np.ndarray, valid: np.ndarray, lost: np.ndarray
+    ) -> FleetStepResult:
         """:meth:`step` by the compiled kernel (vessels without a prior initialise in it)."""
         idx, t_s, z, valid, lost = map(np.ascontiguousarray, (idx, t_s, z, valid, lost))
         accepted, late, mask, reason = _outputs(idx.size)
         left = np.empty(idx.size, dtype=bool)
-        flags = self._run_kernel(idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason, left)
+        flags = self._run_kernel(
+            idx, t_s, z, valid, lost, _NO_FQ, accepted, late, mask, reason, left
+        )
         if flags < 0:
             self._raise_kernel_error(flags, idx, t_s)
         if flags & self._kernel.HAS_DEFERRED:
-            self._step_deferred(np.flatnonzero(left), idx, t_s, z, valid, lost, accepted, late, mask, reason)
+            self._step_deferred(
+                np.flatnonzero(left), idx, t_s, z, valid, lost, accepted, late, mask, reason
+            )
         return FleetStepResult(accepted=accepted, late=late, mask=mask, reason=reason)
 
-    def _step_deferred(self, sel, idx, t_s, z, valid, lost, accepted, late, mask, reason) -> None:
+    def _step_deferred(
+        self,
+        sel: np.ndarray,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        z: np.ndarray,
+        valid: np.ndarray,
+        lost: np.ndarray,
+        accepted: np.ndarray,
+        late: np.ndarray,
+        mask: np.ndarray,
+        reason: np.ndarray,
+    ) -> None:
         """Second kernel pass over the samples ``sel`` it deferred (steps beyond the drag
         series' range) with the model's expm F and Q blocks."""
         F, Q = self.model.blocks(t_s[sel] - self._t[idx[sel]])  # (3, 3, axis, n)
         fq = np.concatenate([F.reshape(9, 3, -1), Q[_UNIQUE_ROWS, _UNIQUE_COLS]])  # (15, axis, n)
         fq = np.ascontiguousarray(fq.transpose(2, 1, 0))
         out = _outputs(sel.size)
-        self._run_kernel(idx[sel], t_s[sel], z[sel], valid[sel], lost[sel], fq, *out, np.empty(sel.size, dtype=bool))
+        self._run_kernel(
+            idx[sel],
+            t_s[sel],
+            z[sel],
+            valid[sel],
+            lost[sel],
+            fq,
+            *out,
+            np.empty(sel.size, dtype=bool),
+        )
         for full, part in zip((accepted, late, mask, reason), out):
             full[sel] = part
 
@@ -520,7 +681,19 @@ class FleetFilter:
         raise EstimatorConfigError(f"dt={bad[:3]} must be finite and >= 0")
 
     # ------------------------------------------------------------ numpy backend
-    def _step_chunk(self, slots, idx, t_s, zT, vT, lost, accepted, late, mask, reason) -> None:
+    def _step_chunk(
+        self,
+        slots: slice | np.ndarray,
+        idx: np.ndarray,
+        t_s: np.ndarray,
+        zT: np.ndarray,
+        vT: np.ndarray,
+        lost: np.ndarray,
+        accepted: np.ndarray,
+        late: np.ndarray,
+        mask: np.ndarray,
+        reason: np.ndarray,
+    ) -> None:
         """One chunk of :meth:`step`; ``slots`` is a slice (contiguous) or ``idx``."""
         ini = self._init[slots]
         if isinstance(slots, slice):
@@ -549,7 +722,16 @@ class FleetFilter:
                 reason[:, sel] = r
                 accepted[sel] = True
 
-    def _initialise(self, idx, which, zT, vT, lost, t_s, accepted) -> None:
+    def _initialise(
+        self,
+        idx: np.ndarray,
+        which: np.ndarray,
+        zT: np.ndarray,
+        vT: np.ndarray,
+        lost: np.ndarray,
+        t_s: np.ndarray,
+        accepted: np.ndarray,
+    ) -> None:
         sel = np.flatnonzero(which)
         ok, x0, pd0 = initial_state(zT[:, sel], vT[:, sel], lost[sel], self.config, isotropic=True)
         good = sel[ok]
@@ -568,7 +750,16 @@ class FleetFilter:
         self._samples[slots, 0] += 1
         accepted[good] = True
 
-    def _predict_update(self, slots, t_s, zT, vT, lost, mask_out, reason_out) -> None:
+    def _predict_update(
+        self,
+        slots: slice | np.ndarray,
+        t_s: np.ndarray,
+        zT: np.ndarray,
+        vT: np.ndarray,
+        lost: np.ndarray,
+        mask_out: np.ndarray,
+        reason_out: np.ndarray,
+    ) -> None:
         """Predict and fuse; ``slots`` is a slice (arrays are views) or an index array."""
         view = isinstance(slots, slice)
         X = self._x[:, :, slots]  # (3 comp, 3 axis, B)
@@ -590,9 +781,9 @@ class FleetFilter:
             for k in self._fp_cols[i]:  # only the columns the unique entries of F P Fᵀ read
                 FP[i, k] = _lin([(coef[i][j], Pu[_UI[j, k]]) for j in cols[i]])
         P6 = np.empty((6, 3, B))  # (unique entry, axis, B)
-        for n, (i, l) in enumerate(_UNIQUE):
-            _lin_into([(coef[l][k], FP[i, k]) for k in cols[l]], P6[n], tmp)
-            P6[n] += Qe[i, l]
+        for n, (i, j) in enumerate(_UNIQUE):
+            _lin_into([(coef[j][k], FP[i, k]) for k in cols[j]], P6[n], tmp)
+            P6[n] += Qe[i, j]
 
         # mask, gate and rotate against the prior (measurement order)
         hx = X3.transpose(1, 0, 2).reshape(9, B)[:8]
@@ -652,6 +843,6 @@ class FleetFilter:
             hist = np.bincount((flat % B) * nr + (code - 1), minlength=nr * B).reshape(B, nr)
             self._masked[slots] += hist
 
-    def _coef_of(self, Fe):
+    def _coef_of(self, Fe: Entries) -> list[list[np.ndarray | None]]:
         pat = self._pattern
         return [[None if pat[i][j] == 1 else Fe.get((i, j)) for j in range(3)] for i in range(3)]

@@ -72,12 +72,17 @@ class FileAccess:
         return self.folders is None
 
     def loaded(self, what: str, name: str | Path) -> object | None:
-        """What a reader that reads ahead already parsed of ``name`` (a :class:`planner.Mission`...);
-        None here: this reader reads when asked."""
+        """What a reader that reads ahead already parsed of ``name`` (a
+        :class:`planner.Mission`...); None here: this reader reads when asked."""
         return None
 
-    def locate(self, name: str | Path, what: str, bundled: Mapping[str, str] | None = None,
-               base: Path | None = None) -> tuple[Path, str]:
+    def locate(
+        self,
+        name: str | Path,
+        what: str,
+        bundled: Mapping[str, str] | None = None,
+        base: Path | None = None,
+    ) -> tuple[Path, str]:
         """The file ``name`` names and its label: a file of that name where this reader may look
         (the current folder, or ``base``, when trusted; the folders, when not), else the bundled
         file of that name (``bundled``: bundled name -> file in ``planner/data``).
@@ -97,7 +102,11 @@ class FileAccess:
                 return path, str(path)
             if bundled and label in bundled:
                 return bundled_path(bundled[label]), label
-            known = f", and not a bundled {what} (bundled: {', '.join(sorted(bundled))})" if bundled else ""
+            known = (
+                f", and not a bundled {what} (bundled: {', '.join(sorted(bundled))})"
+                if bundled
+                else ""
+            )
             raise FileRefusedError(f"{path}: no such {what} file{known}", what)
         for candidate in self._candidates(Path(name), base):
             real = Path(os.path.realpath(candidate))
@@ -107,9 +116,14 @@ class FileAccess:
             return bundled_path(bundled[label]), label
         raise self._refused(label, what)
 
-    def read(self, name: str | Path, what: str, bundled: Mapping[str, str] | None = None,
-             base: Path | None = None) -> OpenedFile:
-        """Read the ``what`` (``"mission"``, ``"area"``...) that ``name`` names (see :meth:`locate`).
+    def read(
+        self,
+        name: str | Path,
+        what: str,
+        bundled: Mapping[str, str] | None = None,
+        base: Path | None = None,
+    ) -> OpenedFile:
+        """Read the ``what`` (``"mission"``, ``"area"``...) that ``name`` names (:meth:`locate`).
 
         Raises
         ------
@@ -127,7 +141,8 @@ class FileAccess:
         return [Path(folder) / p for folder in self.folders or ()]
 
     def _inside(self, real: Path) -> bool:
-        roots = [Path(os.path.realpath(f)) for f in (*(self.folders or ()), bundled_path(""))]
+        roots = [Path(os.path.realpath(f)) for f in self.folders or ()]
+        roots.append(Path(os.path.realpath(bundled_path(""))))
         return any(real == root or root in real.parents for root in roots)
 
     def _refused(self, label: str, what: str) -> FileRefusedError:
@@ -148,15 +163,20 @@ class FileAccess:
             raise
         except OSError as exc:
             if self.trusted:
-                raise FileRefusedError(f"{label}: cannot read {what}: {exc.strerror}", what) from None
+                raise FileRefusedError(
+                    f"{label}: cannot read {what}: {exc.strerror}", what
+                ) from None
             raise self._refused(label, what) from None
         try:
             st = os.fstat(fd)
             if not stat.S_ISREG(st.st_mode):
                 raise self._refused(label, what)
             if st.st_size > self.max_bytes:
-                raise FileRefusedError(f"{what} {label!r}: {st.st_size} bytes, larger than the "
-                                       f"{self.max_bytes} bytes allowed (max_file_bytes)", what)
+                raise FileRefusedError(
+                    f"{what} {label!r}: {st.st_size} bytes, larger than the "
+                    f"{self.max_bytes} bytes allowed (max_file_bytes)",
+                    what,
+                )
             chunks, size = [], 0
             while size <= self.max_bytes:  # a file that grows while read is still capped
                 chunk = os.read(fd, min(1 << 20, self.max_bytes + 1 - size))
@@ -169,16 +189,21 @@ class FileAccess:
         finally:
             os.close(fd)
         if size > self.max_bytes:
-            raise FileRefusedError(f"{what} {label!r}: larger than the {self.max_bytes} bytes allowed "
-                                   "(max_file_bytes)", what)
+            raise FileRefusedError(
+                f"{what} {label!r}: larger than the {self.max_bytes} bytes allowed "
+                "(max_file_bytes)",
+                what,
+            )
         try:
             text = b"".join(chunks).decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise FileRefusedError(f"{what} {label!r}: not UTF-8 text (byte {exc.start})", what) from None
+            raise FileRefusedError(
+                f"{what} {label!r}: not UTF-8 text (byte {exc.start})", what
+            ) from None
         return OpenedFile(text, Path(real), label)
 
 
 #: The trusted reader: command lines and config files of the person who starts the process.
 TRUSTED = FileAccess()
 
-__all__ = ["DEFAULT_MAX_FILE_BYTES", "FileAccess", "OpenedFile", "TRUSTED", "bundled_path"]
+__all__ = ["DEFAULT_MAX_FILE_BYTES", "TRUSTED", "FileAccess", "OpenedFile", "bundled_path"]
