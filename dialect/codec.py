@@ -43,10 +43,12 @@ HEADING_COUNTS = 36000
 UINT32_MAX = 0xFFFFFFFF
 BATCH_DATA_BYTES = 240
 WINDOW_POINT_BYTES = 5
-#: Points of one OCEANO_PATH_WINDOW (40): what its ``points`` array holds, read from the generated message so
-#: that the XML is the one place the limit is written.
-WINDOW_MAX_POINTS = (_mav.MAVLink_oceano_path_window_message.array_lengths[
-    _mav.MAVLink_oceano_path_window_message.ordered_fieldnames.index("points")] // WINDOW_POINT_BYTES)
+#: Points of one OCEANO_PATH_WINDOW (40): what its ``points`` array holds, read from the
+#: generated message so that the XML is the one place the limit is written.
+_WINDOW = _mav.MAVLink_oceano_path_window_message
+WINDOW_MAX_POINTS = (
+    _WINDOW.array_lengths[_WINDOW.ordered_fieldnames.index("points")] // WINDOW_POINT_BYTES
+)
 WINDOW_SPEED_STEP_MPS = 0.05
 WIDTH_BITS = 5
 

@@ -57,7 +57,7 @@ def e7_to_deg(counts: int | float) -> float:
 
 
 def bytes_per_s(baud: float, bits_per_byte: int = BITS_PER_BYTE_8N1) -> float:
-    """A serial channel's capacity (bytes/s) at ``baud`` with ``bits_per_byte`` on the air a byte."""
+    """A serial channel's capacity (bytes/s) at ``baud``, ``bits_per_byte`` on the air a byte."""
     return baud / bits_per_byte
 
 
@@ -74,7 +74,7 @@ def compass_deg(heading_enu_rad: np.ndarray | float) -> np.ndarray | float:
 
 
 def compass_cdeg(heading_enu_rad: float) -> int:
-    """The compass reading of an ENU heading in centidegrees, 0..35999 (MAVLink ``hdg``, ``cog``)."""
+    """The compass reading of an ENU heading in centidegrees, 0..35999 (MAVLink ``hdg``)."""
     return round(math.degrees(compass_rad(heading_enu_rad)) * 100) % 36000
 
 
@@ -91,6 +91,21 @@ def enu_from_compass_deg(compass_deg_: float) -> float:
     return enu_from_compass(math.radians(compass_deg_))
 
 
-__all__ = ["BAUD", "BITS_PER_BYTE_8N1", "BYTES_PER_S", "DEG_PER_E7", "E7_PER_DEG", "G_MPS2", "TAU",
-           "bytes_per_s", "compass_cdeg", "compass_deg", "compass_rad", "deg_to_e7", "e7_to_deg",
-           "enu_from_compass", "enu_from_compass_deg", "wrap_angle"]
+__all__ = [
+    "BAUD",
+    "BITS_PER_BYTE_8N1",
+    "BYTES_PER_S",
+    "DEG_PER_E7",
+    "E7_PER_DEG",
+    "G_MPS2",
+    "TAU",
+    "bytes_per_s",
+    "compass_cdeg",
+    "compass_deg",
+    "compass_rad",
+    "deg_to_e7",
+    "e7_to_deg",
+    "enu_from_compass",
+    "enu_from_compass_deg",
+    "wrap_angle",
+]
