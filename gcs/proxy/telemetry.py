@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
-from dialect.units import compass_rad, deg_to_e7
+from dialect.units import compass_cdeg, compass_rad, deg_to_e7
 from simulator.vehicle.telemetry import heartbeat_message
 
 from .habits import PROTOCOL_VERSION_ID, ProtocolVersion
@@ -85,10 +85,6 @@ def _i16(v: float) -> int:
     return max(-32768, min(32767, round(v)))
 
 
-def _cdeg(rad: float) -> int:
-    return round(math.degrees(rad) * 100) % 36000
-
-
 def _rover_mode(mode: int | None) -> RoverMode:
     try:
         return RoverMode(mode if mode is not None else RoverMode.HOLD)
@@ -115,7 +111,7 @@ def sys_status(v: VesselView) -> mav.MAVLink_sys_status_message:
 def global_position_int(v: VesselView, boot_ms: int) -> mav.MAVLink_global_position_int_message:
     return mav.MAVLink_global_position_int_message(
         boot_ms & 0xFFFFFFFF, deg_to_e7(v.lat_deg or 0.0), deg_to_e7(v.lon_deg or 0.0),
-        round(v.home_alt_m * 1000), 0, _i16(v.vy_mps * 100), _i16(v.vx_mps * 100), 0, _cdeg(v.compass_rad))
+        round(v.home_alt_m * 1000), 0, _i16(v.vy_mps * 100), _i16(v.vx_mps * 100), 0, compass_cdeg(v.heading_rad))
 
 
 def attitude(v: VesselView, boot_ms: int) -> mav.MAVLink_attitude_message:
@@ -134,8 +130,8 @@ def gps_raw_int(v: VesselView, boot_ms: int) -> mav.MAVLink_gps_raw_int_message:
     eph = min(65534, round(max(v.sigma_pos_m, 0.01) * 100))
     return mav.MAVLink_gps_raw_int_message(
         boot_ms * 1000, fix, deg_to_e7(v.lat_deg or 0.0), deg_to_e7(v.lon_deg or 0.0),
-        round(v.home_alt_m * 1000), eph, 65535, min(65534, round(v.speed_mps * 100)), _cdeg(math.atan2(
-            v.vx_mps, v.vy_mps)), 255)
+        round(v.home_alt_m * 1000), eph, 65535, min(65534, round(v.speed_mps * 100)), compass_cdeg(math.atan2(
+            v.vy_mps, v.vx_mps)), 255)
 
 
 def mission_current(v: VesselView) -> mav.MAVLink_mission_current_message:

@@ -75,11 +75,6 @@ _SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACC
             | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mav.MAV_SYS_STATUS_GEOFENCE
             | mav.MAV_SYS_STATUS_AHRS)
 
-def heading_cdeg(heading_enu_rad: float) -> int:
-    """ENU yaw → compass heading in centidegrees, [0, 36000)."""
-    return compass_cdeg(heading_enu_rad)
-
-
 def heartbeat_message(mode: RoverMode, armed: bool, failsafe: bool) -> mav.MAVLink_heartbeat_message:
     """HEARTBEAT of an ArduPilot Rover boat in ``mode``."""
     base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -316,7 +311,7 @@ class Telemetry:
             lat, lon = frame.latlon(s.x_m + s.vx_mps * lead_s, s.y_m + s.vy_mps * lead_s)
             return mav.MAVLink_global_position_int_message(
                 self.time_boot_ms(now_s), deg_to_e7(lat), deg_to_e7(lon), alt_mm, 0,
-                int(round(s.vy_mps * 100)), int(round(s.vx_mps * 100)), 0, heading_cdeg(s.heading_rad))
+                int(round(s.vy_mps * 100)), int(round(s.vx_mps * 100)), 0, compass_cdeg(s.heading_rad))
         if msgid == mav.MAVLINK_MSG_ID_ATTITUDE:
             return mav.MAVLink_attitude_message(self.time_boot_ms(now_s), 0.0, 0.0,
                                                 enu_from_compass(s.heading_rad),
@@ -331,7 +326,7 @@ class Telemetry:
             # carries the navigation filter's estimate. Before the first fix: the estimate.
             fix = self.where.gnss
             lat, lon = frame.latlon(fix.x_m, fix.y_m) if fix is not None else frame.latlon(s.x_m, s.y_m)
-            cog = heading_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
+            cog = compass_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
             t_fix = fix.t_s if fix is not None else now_s
             return mav.MAVLink_gps_raw_int_message(
                 int(round((t_fix - self.boot_s) * 1e6)), mav.GPS_FIX_TYPE_3D_FIX, deg_to_e7(lat),
@@ -339,7 +334,7 @@ class Telemetry:
         if msgid == mav.MAVLINK_MSG_ID_VFR_HUD:
             thr = int(min(100, max(0, round(50 * s.ground_speed_mps))))
             return mav.MAVLink_vfr_hud_message(s.ground_speed_mps, s.ground_speed_mps,
-                                               heading_cdeg(s.heading_rad) // 100, thr, 0.0, 0.0)
+                                               compass_cdeg(s.heading_rad) // 100, thr, 0.0, 0.0)
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat()
         if msgid == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
@@ -414,5 +409,5 @@ class _LiveFrame:
         return self._frame(samples).to_mavlink().pack(mav_obj)
 
 
-__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heading_cdeg", "heartbeat_message",
+__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heartbeat_message",
            "mission_current_message"]
