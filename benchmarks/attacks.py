@@ -44,7 +44,7 @@ import tempfile  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from dialect._generated import oceano as mav  # noqa: E402
+import dialect as mav  # noqa: E402
 from dialect.messages import Valid, VesselSample  # noqa: E402
 from dialect.signing import KEY_LEN, SignatureVerifier, create_key_file  # noqa: E402
 from dialect.stream import _MAX_LEN, Encoder, FrameParser  # noqa: E402
@@ -138,7 +138,7 @@ def parse_section(repeat: int = 5) -> list[dict]:
                      "unbounded_us": _best_us(lambda d: unbounded(name, d), data, 1),
                      "pymavlink_us": _best_us(lambda d: pymavlink(name, d), data, 1), "pymavlink_frames": peer_frames})
     print(f"parse: one datagram per shape; ours = FrameParser(datagram=True) best of {repeat}, "
-          f"peer = pymavlink {mav.__name__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run")
+          f"peer = pymavlink {mav.MAVLink.__module__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run")
     print("unbounded = the same parser without its per-datagram bounds (max_rejects, max_frames, max_refused); "
           "checks = signature checks made (the signed shape: one key, one SHA-256 each)")
     head = (f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'events':>6} {'frames':>6} {'checks':>6} {'unbounded us':>12} "

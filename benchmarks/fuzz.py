@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.fuzz import cases
 from dialect.stream import Frame, FrameParser
 

@@ -29,7 +29,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
 
-from dialect._generated import oceano as mav  # noqa: E402
+import dialect as mav  # noqa: E402
 from dialect.stream import Frame, FrameParser  # noqa: E402
 from gcs.core import Alive, CoreConfig, GcsCore, Send  # noqa: E402
 from gcs.sitl.harness import Harness  # noqa: E402

@@ -3,7 +3,7 @@
 pymavlink's tools take ``--dialect NAME`` and import ``pymavlink.dialects.v20.NAME`` (v10
 without ``MAVLINK20`` in the environment), or generate it from an XML file inside the pymavlink
 package, which is where ``mavlogdump.py --dialect oceano`` fails. :func:`run_tool` registers our
-generated dialect (``dialect._generated.oceano``, made by pymavlink's own mavgen) under those
+generated dialect (``dialect.pymavlink_module()``, made by pymavlink's own mavgen) under those
 module names in this process only, sets ``MAVLINK20`` for the tool, and runs the tool as its
 script with ``--dialect oceano`` put before the caller's arguments: nothing is installed into
 pymavlink. This is what ``oceano logdump`` does; the tools' global state (mavutil's current
@@ -31,11 +31,12 @@ class LogToolError(GcsError, ValueError):
 
 def register_dialect() -> None:
     """Make ``pymavlink.dialects.v20.oceano`` (and ``v10.oceano``) our generated dialect."""
-    from dialect._generated import oceano
-
     import pymavlink.dialects.v10
     import pymavlink.dialects.v20
 
+    from dialect import pymavlink_module
+
+    oceano = pymavlink_module()
     for pkg in (pymavlink.dialects.v20, pymavlink.dialects.v10):
         name = f"{pkg.__name__}.oceano"
         sys.modules[name] = oceano

@@ -28,7 +28,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import GCS_SYSTEM_ID
 from dialect.stream import Encoder
 

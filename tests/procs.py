@@ -94,7 +94,7 @@ def mavlink_listener() -> Iterator[tuple[int, dict]]:
     """
     import threading
 
-    from dialect._generated import oceano as mav
+    import dialect as mav
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))

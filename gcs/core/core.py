@@ -36,7 +36,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser

@@ -18,7 +18,7 @@ from dataclasses import replace
 import numpy as np
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 
 from ..errors import ConfigError
 from .model import Vessel

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 
 from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import Registry

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode, mode_name
 

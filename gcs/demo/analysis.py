@@ -84,7 +84,7 @@ def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
 
     from gcs.linkplan import DEFAULT_STEPS
     from gcs.tlog import read_tlog
-    from dialect._generated import oceano as mav
+    import dialect as mav
 
     rows: dict[int, list[tuple[float, float, float]]] = {}
     parser = FrameParser(datagram=True)

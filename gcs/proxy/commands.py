@@ -16,7 +16,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 
 from .habits import PROTOCOL_VERSION_ID

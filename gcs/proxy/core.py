@@ -49,7 +49,7 @@ from typing import Protocol
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.services import ftp_nak
 from dialect.stream import REJECTED_KINDS, BadFrame, Encoder, Frame, FrameParser

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import struct
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 
 PROTOCOL_VERSION_ID = 300

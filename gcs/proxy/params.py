@@ -43,7 +43,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import GCS_SYSTEM_ID
 
 from ..errors import CommandError

@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.signing import SignatureVerifier
 from dialect.stream import Frame
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.services import STREAM_GROUPS
 
 MIN_INTERVAL_S = 0.1  # 10 Hz at most per message and vessel

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from simulator.vehicle.telemetry import heartbeat_message
 

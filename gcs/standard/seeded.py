@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from dialect.budget import REDUCED_STREAM_HZ
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import Valid, VesselSample
 from estimator.autopilot import AutopilotNoise
 from estimator.config import EstimatorConfig

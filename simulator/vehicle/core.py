@@ -52,7 +52,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.signing import SignatureVerifier, unix_to_ticks
 from dialect.stream import REJECTED_KINDS, Frame, FrameParser

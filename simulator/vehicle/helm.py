@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from planner import PlannerError, VehicleLimits, plan_path
 from simulator.errors import WindowError

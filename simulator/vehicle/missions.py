@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 
 _GLOBAL_FRAMES = frozenset({

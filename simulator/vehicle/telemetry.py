@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.angles import wrap_angle
 from dialect import telemetry_codec as tc
 from dialect.messages import Origin, PathAck, Result, Telemetry as TelemetryFrame, VesselSample, WINDOW_LAST, split_batches

@@ -22,7 +22,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import LinkPlan
 from dialect.signing import unix_to_ticks
 from simulator.vehicle.config import VehicleConfig

@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.errors import DialectError
 from dialect.messages import (Guidance, GuidanceMode, JoinWindow, LinkPlan, Origin, PathWindow, Result, UplinkAck,
                               WINDOW_NEW_PATH)

@@ -8,7 +8,7 @@ import stat
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.signing import (
     SIGNING_EPOCH_UNIX_S,
     SignatureVerifier,

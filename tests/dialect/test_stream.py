@@ -7,7 +7,7 @@ import random
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import Valid, VesselSample
 from dialect.signing import SignatureVerifier
 from dialect.stream import BadFrame, BadKind, Encoder, Frame, FrameParser

@@ -12,7 +12,7 @@ import pytest
 from dialect import codec, generate
 from dialect import telemetry_codec as tc
 from dialect.messages import Telemetry, VesselSample
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Encoder
 
 VECTORS = json.loads((Path(__file__).resolve().parents[1] / "vectors" / "frames.json").read_text())

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
 from dialect.signing import create_key_file
 from dialect.stream import Encoder, Frame, FrameParser

@@ -13,7 +13,7 @@ import math
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from tests.procs import mavlink_listener
 from gcs.demo import DemoConfig, free_tcp_port, run_demo
 from gcs.replay import replay_states

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Frame, FrameParser
 from gcs.tlog import read_tlog
 from planner import GeoOrigin, to_geodetic

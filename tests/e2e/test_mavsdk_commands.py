@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Encoder, Frame, FrameParser
 from tests.e2e.proxy_fleet import proxy_fleet
 from tests.e2e.test_mavsdk_proxy import _latlon, _system

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Frame, FrameParser
 from gcs.demo import free_udp_port
 from gcs.tlog import read_tlog

@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 
 from tests.procs import free_udp_port, sim_process
 

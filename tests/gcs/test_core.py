@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.core import Alive, CommandError, CoreConfig, GcsCore, Notice, Publish, Send

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import encode_payload

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig

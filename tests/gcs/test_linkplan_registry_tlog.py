@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from dialect.stream import Encoder
-from dialect._generated import oceano as mav
+import dialect as mav
 from gcs.config import ConfigError, config_from_dict, load_config
 from gcs.linkplan import (DEFAULT_STEPS, HEARTBEAT_BYTES, LinkPlanError, VesselTraffic, plan_channel, price_batches,
                           telemetry_frame_bytes)

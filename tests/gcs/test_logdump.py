@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.tlog import TlogWriter, read_tlog

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.errors import CommandError
 from gcs.proxy import ProxyCore, VesselView

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from pymavlink.generator.mavcrc import x25crc
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from gcs.errors import CommandError
 from gcs.proxy.habits import PROTOCOL_VERSION_ID, ends_in_hold
 from tests.gcs.test_commands import _core

@@ -14,7 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig, MavlinkOutConfig, load_config

@@ -12,7 +12,7 @@ import sqlite3
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.stream import Encoder, FrameParser
 from gcs.core import CoreConfig, GcsCore, Notice, Send

@@ -15,7 +15,7 @@ from dataclasses import replace
 import zenoh
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import BusConfig, FleetBus, send_command

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Encoder
 from gcs.demo import free_udp_port
 from gcs.standard import MAVSDK_DEFAULT_TIMEOUT_S, StandardError, set_transfer_timeout, transfer_timeout_s

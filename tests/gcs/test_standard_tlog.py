@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.replay import replay_states

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.signing import create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
 from simulator.vehicle import RoverMode

@@ -9,7 +9,7 @@ after the overlap is signed with a new key, and after the retirement the old key
 
 from __future__ import annotations
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect import messages as dm
 from dialect.stream import Encoder

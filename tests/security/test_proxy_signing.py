@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.modes import RoverMode
 from dialect.signing import SignatureVerifier, create_key_file

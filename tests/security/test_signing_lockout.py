@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.core import CoreConfig, GcsCore

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow
 from dialect.stream import Encoder, Frame, FrameParser
 from planner import bundled_mission_path, load_mission, plan_mission

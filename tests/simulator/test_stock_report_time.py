@@ -6,7 +6,7 @@ from planner import bundled_mission_path, load_mission, to_local
 from simulator.fleet import SimFleet
 from simulator.sensors import SensorParams
 from simulator.vehicle import VehicleConfig
-from dialect._generated import oceano as mav
+import dialect as mav
 
 
 def test_reported_position_is_of_the_stamped_time_between_ticks():

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import (
     Telemetry,
     WINDOW_LAST,

@@ -12,7 +12,7 @@ import tty
 import numpy as np
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.sitl.vehicle_io import serve
 from planner import GeoOrigin, bundled_mission_path, load_mission, plan_mission

@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from dialect import messages as dm
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.errors import DialectDecodeError, DialectRangeError
 from dialect.stream import Encoder
 from simulator.vehicle.config import VehicleConfig

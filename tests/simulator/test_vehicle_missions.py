@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from simulator.vehicle.missions import (
     CurrentRequested,
     MissionCleared,

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from planner import to_geodetic
 from simulator.vehicle import RoverMode
 from tests.simulator.test_vehicle_core import ORIGIN, Bench, _acks, _of

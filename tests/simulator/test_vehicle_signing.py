@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, Guidance, GuidanceMode, LinkPlan, Origin, PathWindow
 from dialect.signing import SignatureVerifier
 from dialect.stream import Encoder, Frame, FrameParser
