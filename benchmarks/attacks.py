@@ -47,7 +47,7 @@ import numpy as np  # noqa: E402
 import dialect as mav  # noqa: E402
 from dialect.messages import Valid, VesselSample  # noqa: E402
 from dialect.signing import KEY_LEN, SignatureVerifier, create_key_file  # noqa: E402
-from dialect.stream import _MAX_LEN, Encoder, FrameParser  # noqa: E402
+from dialect.stream import MAX_PAYLOAD_LEN, Encoder, FrameParser  # noqa: E402
 from gcs.demo import free_udp_port  # noqa: E402
 
 DATAGRAM = 65_507
@@ -70,8 +70,8 @@ def track(t_s: float, boat: int) -> tuple[float, float]:
 def shapes(n: int = DATAGRAM, seed: int = 0) -> dict[str, bytes]:
     """The worst-case datagrams of ``n`` bytes, by name."""
     rng = np.random.default_rng(seed)
-    msgid = max(_MAX_LEN, key=_MAX_LEN.get)  # the longest message: the most bytes per CRC
-    header = bytes([0xFD, _MAX_LEN[msgid], 0, 0, 0, 1, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16])
+    msgid = max(MAX_PAYLOAD_LEN, key=MAX_PAYLOAD_LEN.get)  # the longest message: the most bytes per CRC
+    header = bytes([0xFD, MAX_PAYLOAD_LEN[msgid], 0, 0, 0, 1, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16])
     enc = Encoder(1, 1)
     frame = enc.encode(VesselSample(1000, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL))
     return {

@@ -113,13 +113,13 @@ def _residual_codings(times: list[int], counts: list[tuple[int, ...]]) -> dict[s
         for k in range(1, 5):
             pred = tc.predict(cs[k - 1], dts[k - 1], DEFAULT_STEPS)
             for f in range(len(SAMPLE_FIELDS)):
-                deltas[f].append(tc._residual(f, cs[k][f], cs[k - 1][f], DEFAULT_STEPS))
-                resid[f].append(tc._residual(f, cs[k][f], pred[f], DEFAULT_STEPS))
+                deltas[f].append(tc.residual(f, cs[k][f], cs[k - 1][f], DEFAULT_STEPS))
+                resid[f].append(tc.residual(f, cs[k][f], pred[f], DEFAULT_STEPS))
         dt_bits = 5 + max(d.bit_length() for d in dts) * 4  # as SAMPLE_BATCH: a width, then fixed
         fixed = dt_bits + sum(5 + 4 * max(((abs(v) * 2).bit_length() for v in col), default=0) for col in deltas)
-        zz = [[tc._zigzag(v) for v in col] for col in deltas]
-        zr = [[tc._zigzag(v) for v in col] for col in resid]
-        dt_rice = 9 + 3 + sum(tc.rice_bits(tc._zigzag(dts[j] - dts[j - 1]), 1) for j in range(1, 4))
+        zz = [[tc.zigzag(v) for v in col] for col in deltas]
+        zr = [[tc.zigzag(v) for v in col] for col in resid]
+        dt_rice = 9 + 3 + sum(tc.rice_bits(tc.zigzag(dts[j] - dts[j - 1]), 1) for j in range(1, 4))
         rice_d = dt_rice + sum(3 + sum(tc.rice_bits(u, tc.best_k(c)) for u in c) for c in zz)
         rice_r = dt_rice + sum(3 + sum(tc.rice_bits(u, tc.best_k(c)) for u in c) for c in zr)
         out["fixed widths on deltas (SAMPLE_BATCH's)"] += fixed

@@ -48,7 +48,8 @@ INCOMPAT_SIGNED = 0x01
 MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
 
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mav.mavlink_map.items()}
-_MAX_LEN = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
+#: Each message id's full payload length (bytes, before MAVLink 2's trailing-zero truncation).
+MAX_PAYLOAD_LEN = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _UNBOUNDED = sys.maxsize  # a serial stream is bounded by its baud rate, not per read
 
@@ -319,10 +320,10 @@ class FrameParser:
             if crc_extra is None:
                 self._reject(BadKind.UNKNOWN_ID, f"message id {msgid}", events)
                 continue
-            if length > _MAX_LEN[msgid]:
+            if length > MAX_PAYLOAD_LEN[msgid]:
                 # Longer than the message can be: a false start marker (checked before the CRC,
                 # so a chance CRC match inside garbage cannot swallow the frames behind it).
-                self._reject(BadKind.DECODE, f"message id {msgid}: {length} bytes > {_MAX_LEN[msgid]}", events)
+                self._reject(BadKind.DECODE, f"message id {msgid}: {length} bytes > {MAX_PAYLOAD_LEN[msgid]}", events)
                 continue
             if len(buf) < total:
                 break
@@ -415,7 +416,7 @@ class Encoder:
     def max_frame_len(self, msgid: int) -> int:
         """Bytes of a frame of message ``msgid`` at most (MAVLink 2 trims trailing zero bytes of
         the payload, so the frame may be shorter): a budget check that costs no encoding."""
-        return HEADER_V2 + _MAX_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
+        return HEADER_V2 + MAX_PAYLOAD_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
 
     def encode(self, message, key: bytes | None = None) -> bytes:
         """Frame bytes of ``message`` (a pymavlink message, or anything with ``to_mavlink()``).

@@ -187,7 +187,8 @@ def predict(prev: Sequence[int], dt_ms: int, mults: Sequence[int]) -> list[int]:
     return p
 
 
-def _zigzag(v: int) -> int:
+def zigzag(v: int) -> int:
+    """The zig-zag code of a signed count (0, -1, 1, -2 ... -> 0, 1, 2, 3 ...), for Rice codes."""
     return 2 * v if v >= 0 else -2 * v - 1
 
 
@@ -239,7 +240,8 @@ class Status:
     path: tuple[int, int, int, bool] | None = None
 
 
-def _residual(i: int, q: int, pred: int, mults: Sequence[int]) -> int:
+def residual(i: int, q: int, pred: int, mults: Sequence[int]) -> int:
+    """Field ``i``'s count ``q`` less its prediction ``pred`` (counts); heading wraps to the nearest."""
     d = q - pred
     if i == HEADING:
         m = HEADING_COUNTS // mults[HEADING]
@@ -279,7 +281,7 @@ def pack(status: Status, times_ms: Sequence[int], counts: Sequence[Sequence[int]
                 raise DialectRangeError(name, v, "0 to 65535")
         w.put(path_id, 16)
         w.put(current, 16)
-        put_rice(w, _zigzag(end - current), PATH_RICE_K)
+        put_rice(w, zigzag(end - current), PATH_RICE_K)
         w.put(int(last), 1)
     w.put(valids[0], 8)
     for i in range(len(SAMPLE_FIELDS)):
@@ -287,7 +289,7 @@ def pack(status: Status, times_ms: Sequence[int], counts: Sequence[Sequence[int]
             if FIRST_DROP[i] is None:
                 w.put(counts[0][i], field_width(i, mults[i]))
             else:
-                put_rice(w, _zigzag(counts[0][i]), first_k(i, mults[i]))
+                put_rice(w, zigzag(counts[0][i]), first_k(i, mults[i]))
     if n > 1:
         prev = list(counts[0])
         dts: list[int] = []
@@ -301,11 +303,11 @@ def pack(status: Status, times_ms: Sequence[int], counts: Sequence[Sequence[int]
             pred = predict(prev, dt, mults)
             for i in range(len(SAMPLE_FIELDS)):
                 if valids[k] >> i & 1:
-                    cols[i].append(_zigzag(_residual(i, counts[k][i], pred[i], mults)))
+                    cols[i].append(zigzag(residual(i, counts[k][i], pred[i], mults)))
                     prev[i] = counts[k][i]
                 else:
                     prev[i] = pred[i]
-        dt_codes = [_zigzag(dts[j] - dts[j - 1]) for j in range(1, len(dts))]
+        dt_codes = [zigzag(dts[j] - dts[j - 1]) for j in range(1, len(dts))]
         ks = [best_k(dt_codes)] + [best_k(c) for c in cols]
         constant = all(v == valids[0] for v in valids)
         w.put(int(constant), 1)
@@ -418,7 +420,7 @@ def residual_entropy_bits(times_ms: Sequence[int], counts: Sequence[Sequence[int
             cols[0].append(dt - (times_ms[k - 1] - times_ms[k - 2]))
         pred = predict(counts[k - 1], dt, mults)
         for i in range(len(SAMPLE_FIELDS)):
-            cols[i + 1].append(_residual(i, counts[k][i], pred[i], mults))
+            cols[i + 1].append(residual(i, counts[k][i], pred[i], mults))
     total = 0.0
     for col in cols:
         if not col:
@@ -431,4 +433,5 @@ def residual_entropy_bits(times_ms: Sequence[int], counts: Sequence[Sequence[int
 
 
 __all__ = ["FULL_STEPS", "HEADING_MULTS", "Status", "TELEMETRY_DATA_BYTES", "check_steps", "dequantize",
-           "field_width", "pack", "predict", "quantize", "residual_entropy_bits", "steps_for_sigma", "unpack"]
+           "field_width", "pack", "predict", "quantize", "residual", "residual_entropy_bits",
+           "steps_for_sigma", "unpack", "zigzag"]

@@ -18,7 +18,7 @@ from .core import CoreConfig, GcsCore, Publish
 from .tlog import read_tlogs
 
 
-def _source_system(frame: bytes) -> int:
+def source_system(frame: bytes) -> int:
     """The system id in a MAVLink 1 or 2 frame's header."""
     return frame[5] if frame[0] == MAGIC_V2 else frame[3]
 
@@ -28,7 +28,7 @@ def replay_states(path: str | Path, config: CoreConfig = CoreConfig()) -> Iterat
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
     for t_s, frame in read_tlogs(path):
-        if _source_system(frame) == GCS_SYSTEM_ID:
+        if source_system(frame) == GCS_SYSTEM_ID:
             continue  # what the GCS sent (the tlog holds both directions): not input to replay
         for action in core.receive("replay", "tlog", frame, t_s):
             if isinstance(action, Publish) and action.what == "state":

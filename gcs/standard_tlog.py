@@ -37,7 +37,7 @@ from .errors import TlogError
 from .proxy.fleet import vessel_view
 from .proxy.streams import DEFAULT_INTERVALS_S
 from .proxy.telemetry import build
-from .replay import _source_system
+from .replay import source_system
 from .tlog import read_tlogs, tlog_files
 
 #: The messages written per vessel, in the order written when several are due together.
@@ -71,7 +71,7 @@ def timed_states(records: Iterable[tuple[float, bytes]], config: CoreConfig = Co
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
     for t_s, frame in records:
-        if _source_system(frame) == GCS_SYSTEM_ID:
+        if source_system(frame) == GCS_SYSTEM_ID:
             continue
         states = [a.payload for a in core.receive("replay", "tlog", frame, t_s)
                   if isinstance(a, Publish) and a.what == "state"]

@@ -127,7 +127,7 @@ class SimFleet:
             wps = np.asarray(mission.waypoints_xy_m, float)
             lat, lon = to_geodetic(wps[:, 0], wps[:, 1], origin)
             for core in self.cores:
-                core.home = core._latlon(core.state.x_m, core.state.y_m)
+                core.home = core.frame.latlon(core.state.x_m, core.state.y_m)
                 core.load_mission_waypoints(lat, lon)
                 core.set_armed(True)
                 core.follow_planned(self.path, list(range(1, len(wps) + 1)), wps)
@@ -180,8 +180,8 @@ class SimFleet:
             log = self.truth(i)
             s = core.sysid
             out[f"t_s_{s}"] = log.t_s - core.boot_s
-            out[f"x_m_{s}"] = log.x_m - core._offset[0]
-            out[f"y_m_{s}"] = log.y_m - core._offset[1]
+            out[f"x_m_{s}"] = log.x_m - core.frame.offset[0]
+            out[f"y_m_{s}"] = log.y_m - core.frame.offset[1]
             out[f"heading_rad_{s}"] = log.heading_rad
             out[f"speed_mps_{s}"] = log.speed_mps
             out[f"origin_{s}"] = np.array([core.origin.lat_deg, core.origin.lon_deg, core.origin.alt_m])

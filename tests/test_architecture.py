@@ -169,3 +169,133 @@ def test_the_cycle_check_sees_a_cycle() -> None:
     modules = {"p": Path("p/__init__.py"), "p.a": Path("p/a.py"), "p.b": Path("p/b.py")}
     assert _resolve("p.a.thing", modules) == "p.a" and _resolve("p.zzz", modules) == "p"
     assert _resolve("numpy.linalg", modules) is None
+
+
+# Faces. Outside ``dialect/`` the dialect is read through its face (``import dialect as mav``),
+# never through the generated module; and no module uses a private member (``_name``) that
+# another module of ours defines: what a module shares it names without the underscore.
+
+#: The code held to the private-member rule (tests may look inside what they test).
+CODE = (*PACKAGES, "benchmarks")
+#: Files outside ``dialect/`` that may import ``dialect._generated``, and why.
+GENERATED_IMPORTERS = {
+    "tests/dialect/test_generated.py": "tests the generated module itself: mavgen's bytes, all of common",
+}
+#: (module, private name) uses allowed across modules, and why.
+PRIVATE_ALLOWED = {
+    ("gcs.core.verbs", "_replan"): "the Replanning mixin's; house-shell's Replanner makes it public",
+    ("gcs.core.verbs", "_traffic"): "the Replanning mixin's; house-shell's Replanner makes it public",
+    ("gcs.core.verbs", "_plan_for"): "the Replanning mixin's; house-shell's Replanner makes it public",
+}
+
+
+def _sources(*tops: str) -> dict[str, tuple[str, str]]:
+    """Every module under ``tops`` by dotted name: (its path from the repository, its source)."""
+    out: dict[str, tuple[str, str]] = {}
+    for top in tops:
+        for path in sorted((REPO / top).rglob("*.py")):
+            rel = path.relative_to(REPO)
+            if rel.parts[:2] == ("dialect", "_generated"):
+                continue
+            parts = rel.with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = (rel.as_posix(), path.read_text())
+    return out
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_uses(sources: dict[str, str]) -> list[tuple[str, int, str]]:
+    """(module, line, name) for each use of a private member that only other modules define:
+    ``from m import _name`` of ours, or ``x._name`` where ``x`` is not ``self``/``cls``."""
+    trees = {m: ast.parse(src) for m, src in sources.items()}
+    defined: dict[str, set[str]] = defaultdict(set)
+    for module, tree in trees.items():
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                names = [node.name]
+            elif isinstance(node, (ast.Attribute, ast.Name)) and isinstance(node.ctx, ast.Store):
+                names = [node.attr if isinstance(node, ast.Attribute) else node.id]
+            elif isinstance(node, (ast.arg, ast.keyword)):
+                names = [node.arg] if node.arg else []  # set_defaults(_run=...) defines _run
+            elif isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.asname or a.name.split(".")[0] for a in node.names]
+            else:
+                continue
+            for name in filter(_is_private, names):
+                defined[name].add(module)
+    uses = []
+    for module, tree in trees.items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").split(".")[0]
+                                                     in (*PACKAGES, "benchmarks")):
+                uses += [(module, node.lineno, a.name) for a in node.names if _is_private(a.name)]
+            elif (isinstance(node, ast.Attribute) and _is_private(node.attr)
+                  and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))
+                  and defined.get(node.attr) and module not in defined[node.attr]):
+                uses.append((module, node.lineno, node.attr))
+    return uses
+
+
+def test_only_the_dialect_imports_its_generated_module() -> None:
+    offenders = []
+    for rel, src in _sources(*PACKAGES, "benchmarks", "tests").values():
+        if rel.startswith("dialect/") or rel in GENERATED_IMPORTERS:
+            continue
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                targets = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            if any(t.startswith("dialect._generated") for t in targets):
+                offenders.append(f"{rel}:{node.lineno}")
+    assert not offenders, f"import the face (import dialect as mav), not dialect._generated: {offenders}"
+
+
+def test_the_face_has_every_name_the_tree_asks_of_it() -> None:
+    import dialect
+
+    exported = set(dialect.__all__) | {p.stem for p in (REPO / "dialect").glob("*.py")}
+    missing = []
+    for rel, src in _sources(*PACKAGES, "benchmarks", "tests").values():
+        tree = ast.parse(src)
+        aliases = {a.asname or a.name for n in ast.walk(tree) if isinstance(n, ast.Import)
+                   for a in n.names if a.name == "dialect"}
+        missing += [f"{rel}:{n.lineno} {n.attr}" for n in ast.walk(tree)
+                    if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name)
+                    and n.value.id in aliases and n.attr not in exported and not n.attr.startswith("__")]
+    assert not missing, f"add these to dialect/__init__.py's tuples: {missing}"
+
+
+def test_the_face_is_lazy_and_every_name_resolves() -> None:
+    # A fresh interpreter: estimator and planner must not load the 26k-line generated module.
+    code = ("import sys, estimator, planner, dialect\n"
+            "assert 'dialect._generated.oceano' not in sys.modules, 'the face loaded it eagerly'\n"
+            "values = [getattr(dialect, n) for n in dialect.__all__]\n"
+            "assert dialect.MAVLink is dialect.pymavlink_module().MAVLink\n"
+            "print(len(values))\n")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    import dialect
+
+    assert int(out.stdout) == len(dialect.__all__)
+
+
+def test_no_module_uses_another_modules_private_members() -> None:
+    sources = {m: src for m, (_, src) in _sources(*CODE).items()}
+    uses = [f"{m}:{line} {name}" for m, line, name in _private_uses(sources)
+            if (m, name) not in PRIVATE_ALLOWED]
+    assert not uses, f"give these a public name (or a public method): {uses}"
+
+
+def test_the_private_member_check_sees_a_use() -> None:
+    sources = {"gcs.a": "class A:\n    def _hidden(self):\n        return self._hidden\n",
+               "gcs.b": "from gcs.a import A\nA()._hidden()\n",
+               "gcs.c": "from gcs.a import _hidden\n",
+               "gcs.d": "class D:\n    def _hidden(self): ...\nD()._hidden()\n"}
+    assert sorted(_private_uses(sources)) == [("gcs.b", 2, "_hidden"), ("gcs.c", 1, "_hidden")]

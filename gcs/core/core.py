@@ -527,14 +527,14 @@ class GcsCore(Replanning):
                     limits: VehicleLimits | None = None, spacing_m: float | None = None,
                     geofence=None) -> list[Action]:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
-        v = self._vessel(vid)
+        v = self.vessel(vid)
         return self._install(v, *paths.plan_waypoints(v, waypoints_xy_m, self.config, closed=closed, limits=limits,
                                                       spacing_m=spacing_m, geofence=geofence))
 
     def assign_mission_file(self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
                             ) -> list[Action]:
         """Plan a mission file (TOML or GeoJSON) for a vessel, in the fleet's local frame."""
-        v = self._vessel(vid)
+        v = self.vessel(vid)
         try:
             mission = self.files.loaded("mission", mission_path) or load_mission(mission_path, self.files)
         except FileRefusedError as exc:
@@ -565,7 +565,7 @@ class GcsCore(Replanning):
         """Path ids below ``floor`` may be held by a boat (a previous run's): never hand them out."""
         self._next_path_id = max(self._next_path_id, int(floor))
 
-    def _vessel(self, vid: object) -> Vessel:
+    def vessel(self, vid: object) -> Vessel:
         if not isinstance(vid, int) or isinstance(vid, bool):
             raise CommandError(f"vessel={vid!r}: expected a vessel id (an integer: the system id on network 0)")
         v = self.vessels.get(vid)
@@ -576,7 +576,7 @@ class GcsCore(Replanning):
 
     def start(self, vid: int) -> list[Action]:
         """Arm and switch to AUTO (queued; for a standard vessel, :class:`Drive` actions)."""
-        v = self._vessel(vid)
+        v = self.vessel(vid)
         if not v.oceano:
             return [Drive(vid, "arm"), Drive(vid, "mode", MODE_AUTO)]
         assert v.commands is not None
@@ -585,7 +585,7 @@ class GcsCore(Replanning):
         return []
 
     def set_mode(self, vid: int, mode: int) -> list[Action]:
-        v = self._vessel(vid)
+        v = self.vessel(vid)
         if not v.oceano:
             return [Drive(vid, "mode", mode)]
         assert v.commands is not None
@@ -622,7 +622,7 @@ class GcsCore(Replanning):
         plans = {str(n): {"plan_id": p.plan_id, "cycle_s": p.cycle_s, "rate_hz": p.rate_hz,
                           "utilisation": round(p.utilisation, 3), "vessels": len(p.slots)}
                  for n, p in sorted(self.plans.items())}
-        vessels = self.vessels.values() if vid is None else [self._vessel(vid)]
+        vessels = self.vessels.values() if vid is None else [self.vessel(vid)]
         parsers = {name: p.stats.as_dict() for name, p in self._parsers.items()}
         self.stats["duplicate_frames"] = self.registry.duplicate_frames
         return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,

@@ -77,7 +77,7 @@ def resume(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]
 
 def arm(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
     vid, armed = args["vessel"], args["armed"]
-    v = core._vessel(vid)
+    v = core.vessel(vid)
     if not v.oceano:
         return {"vessel": vid, "queued": ["arm" if armed else "disarm"]}, [Drive(vid, "arm" if armed else "disarm")]
     assert v.commands is not None

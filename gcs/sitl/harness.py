@@ -154,4 +154,4 @@ def truth_at(sim: SimFleet, i: int, t_s: np.ndarray) -> tuple[np.ndarray, np.nda
     log = sim.truth(i)
     core = sim.cores[i]
     tt = log.t_s - core.boot_s
-    return np.interp(t_s, tt, log.x_m - core._offset[0]), np.interp(t_s, tt, log.y_m - core._offset[1])
+    return np.interp(t_s, tt, log.x_m - core.frame.offset[0]), np.interp(t_s, tt, log.y_m - core.frame.offset[1])

@@ -102,7 +102,7 @@ class SurveyDesk:
         vids = sorted(args.get("vessels") or [])
         if not vids:
             raise CommandError("survey: needs vessels: the vessel ids that sail it", "survey", "vessels")
-        missing = [v for v in vids if self._position(v) is None]
+        missing = [v for v in vids if self.position(v) is None]
         if missing:
             raise CommandError(f"survey: vessel(s) {missing} have no position yet", "survey", "vessels")
         if sid in self.surveys:  # resume a stopped survey on these boats
@@ -130,7 +130,7 @@ class SurveyDesk:
         self._out.append((sid, "plan", plan_payload(book)))
         return self.status(book), actions
 
-    def _position(self, vid: int) -> tuple[float, float, float] | None:
+    def position(self, vid: int) -> tuple[float, float, float] | None:
         """Vessel ``vid``'s fused position and heading (local ENU m, rad), or None."""
         v = self.core.vessels.get(vid)
         if v is None or v.fused is None:
@@ -138,7 +138,7 @@ class SurveyDesk:
         return float(v.fused.x_m), float(v.fused.y_m), float(v.fused.heading_rad)
 
     def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float) -> list:
-        boats = {v: p for v in vids if (p := self._position(v)) is not None}
+        boats = {v: p for v in vids if (p := self.position(v)) is not None}
         book.update()
         try:
             plan = book.allocate(boats)

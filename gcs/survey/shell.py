@@ -71,7 +71,7 @@ class SurveyShell:
 
     def tick(self, now_s: float) -> None:
         """Start the configured survey when it can, update, publish, persist."""
-        if not self.started and all(self.desk._position(v) is not None for v in self.config.vessels):
+        if not self.started and all(self.desk.position(v) is not None for v in self.config.vessels):
             self.started = True
             request = {"verb": "survey", "id": self.config.id, "area": self.config.area,
                        "vessels": list(self.config.vessels), "swath_m": self.config.swath_m,
@@ -85,7 +85,7 @@ class SurveyShell:
                 log.error("configured survey %r: %s", self.config.id, exc)
         for sid in list(self._resume):  # a resumed survey whose boats lost their routes: share again
             book = self.desk.surveys[sid]
-            if not all(self.desk._position(v) is not None for v in book.boats):
+            if not all(self.desk.position(v) is not None for v in book.boats):
                 continue  # once they are heard
             self._resume.discard(sid)
             if book.boats and not all(self.core.has_mission(v) for v in book.boats):

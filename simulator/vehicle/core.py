@@ -278,14 +278,6 @@ class VehicleCore:
         return self.frame.from_gcs
 
     @property
-    def _offset(self) -> np.ndarray:
-        """Reported frame = physics frame − this (m)."""
-        return self.frame.offset
-
-    def _latlon(self, x: float, y: float) -> tuple[float, float]:
-        return self.frame.latlon(x, y)
-
-    @property
     def plan(self):
         """The link plan in force (simulated time), or None."""
         return self.schedule.plan

@@ -238,7 +238,7 @@ def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames(
     assert rejected >= direct and st["rejected_unsigned"] > 0 and st["rejected_bad_signature"] > 0
     assert st["rejected_replay"] > 0
     # No forged point was ever followed: the boat's reference stays on the assigned route.
-    ref = boat.reference_xy - boat._offset
+    ref = boat.reference_xy - boat.frame.offset
     on_route = (np.abs(ref[:, 1]) < 3) | (np.abs(ref[:, 0] - 120) < 3) | (np.hypot(ref[:, 0], ref[:, 1] + 10) < 30)
     assert ref.size and on_route.all()
     assert not np.any(np.abs(ref[:, 1] - 30.0) < 1e-6)

@@ -43,7 +43,7 @@ def test_a_boat_heading_away_from_its_path_tracks_it_from_the_first_metre() -> N
             finished_at = h.t_s - sim.cores[0].boot_s
     assert math.isfinite(finished_at), "the mission did not finish in 150 s"
     log, boat = sim.truth(0), sim.cores[0]
-    truth = {"t_s": log.t_s - boat.boot_s, "x_m": log.x_m - boat._offset[0], "y_m": log.y_m - boat._offset[1]}
+    truth = {"t_s": log.t_s - boat.boot_s, "x_m": log.x_m - boat.frame.offset[0], "y_m": log.y_m - boat.frame.offset[1]}
     xte = mission_cross_track_m(truth, path, finished_at)
     # Planned from its position alone: max 4.96 m, RMS 1.30 m on this run; from its pose 0.54 m, 0.19 m.
     assert xte.max() < 1.0, xte.max()
