@@ -13,7 +13,6 @@ from estimator.errors import (
     EstimatorConfigError,
     EstimatorError,
     EstimatorShapeError,
-    EstimatorStateError,
     EstimatorVesselError,
 )
 from estimator.fleet import FleetFilter, FleetStepResult
@@ -26,7 +25,7 @@ from estimator.vessel import H, StepInfo, VesselFilter
 __all__ = [
     "COMPONENTS", "REASONS", "STATE", "H",
     "AutopilotNoise", "DragModel", "EstimatorConfig", "EstimatorConfigError", "EstimatorError",
-    "EstimatorShapeError", "EstimatorStateError", "EstimatorVesselError", "FleetFilter",
+    "EstimatorShapeError", "EstimatorVesselError", "FleetFilter",
     "FleetStepResult", "InitConfig", "Measurement", "ModelConfig", "NoiseConfig",
     "PaperModel", "ReorderBuffer", "StepInfo", "UpdateInfo", "VesselFilter",
     "autopilot_config", "make_model", "predict", "update", "wrap_angle",

@@ -79,11 +79,6 @@ class NoiseConfig:
         _positive("heading_sigma_rad", self.heading_sigma_rad)
         _positive("yaw_rate_sigma_radps", self.yaw_rate_sigma_radps)
 
-    @property
-    def isotropic_accel(self) -> bool:
-        """True when surge and sway σ are equal, so rotated accelerations stay decoupled."""
-        return self.accel_sigma_mps2[0] == self.accel_sigma_mps2[1]
-
 
 @dataclass(frozen=True)
 class ModelConfig:

@@ -23,6 +23,3 @@ class EstimatorShapeError(EstimatorError, ValueError):
 class EstimatorVesselError(EstimatorError, KeyError):
     """A fleet slot index does not name an active vessel."""
 
-
-class EstimatorStateError(EstimatorError, RuntimeError):
-    """The filter is asked for something its current state cannot give (e.g. no state yet)."""

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.config import EstimatorConfig
-from estimator.errors import EstimatorStateError
 from estimator.kalman import H_SELECT, predict, update, wrap_angle
 from estimator.measurement import (
     REASONS,
@@ -103,11 +102,6 @@ class VesselFilter:
         self._samples = dict.fromkeys(_SAMPLE_COUNTERS, 0)
 
     @property
-    def initialised(self) -> bool:
-        """True once the filter holds a state."""
-        return self.x is not None
-
-    @property
     def counts(self) -> dict[str, int]:
         """Masked components per reason and sample counters (updates, late, uninitialised)."""
         out = {name: int(n) for name, n in zip(REASONS, self._masked)}
@@ -122,13 +116,6 @@ class VesselFilter:
                 self._transitions.clear()
             hit = self._transitions[dt] = self.model.transition(dt)
         return hit
-
-    def predict_to(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Predicted ``(x, P)`` at ``t_s`` without changing the filter."""
-        if self.x is None:
-            raise EstimatorStateError("predict_to: filter not initialised (no sample with a valid position yet)")
-        F, Q = self.model.transition(max(0.0, t_s - self.t_s))
-        return predict(self.x, self.P, F, Q)
 
     def step(self, m: Measurement) -> StepInfo:
         """Predict to ``m.t_s`` and fuse ``m``.

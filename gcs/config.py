@@ -351,12 +351,6 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
         """The tlog as a table (a bare path: no rotation), or None."""
         return TlogConfig(path=self.tlog) if isinstance(self.tlog, str) else self.tlog
 
-    @property
-    def mavlink_out_url(self) -> str | None:
-        """The first MAVLink-out endpoint's URL, or None."""
-        outs = self.mavlink_outs
-        return outs[0].url if outs else None
-
     def core(self, geofence: Any = None) -> CoreConfig:
         """The core's part of the tree (``geofence``: the loaded polygon, see :func:`load_geofence`)."""
         from dataclasses import replace

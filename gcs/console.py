@@ -284,11 +284,6 @@ class FleetView:
                            for name, n in self.other_fleets.items())
         return f"no vessel of fleet {self.fleet!r}; fleets on the bus: {fleets}"
 
-    @property
-    def unknown_schema(self) -> int:
-        """How many payloads were ignored for their schema."""
-        return sum(n for reason, n in self.ignored.items() if reason.startswith("schema:"))
-
     def status(self, view: VesselView, now_s: float) -> str:
         """``alive``, ``lost``, ``stale`` (token held, data old) or ``-`` (not known yet).
 

@@ -54,7 +54,6 @@ class MissionSettings:
 
 
 class PathState(enum.Enum):
-    IDLE = "idle"  # nothing to send
     SENDING = "sending"
     COMPLETE = "complete"  # the vessel holds the whole path
     STALLED = "stalled"  # retries spent; backing off

@@ -426,10 +426,6 @@ class RadioChannel:
         times += [tx.end_s + self.params.latency_s for tx in self._pending]
         return min(times) if times else None
 
-    def busy_until_s(self) -> float:
-        """End of the last scheduled airtime (the channel is free after it)."""
-        return self._channel_free_s
-
     def flush(self) -> list[Delivery]:
         """Settle and return everything still on the air or in flight (ends the run)."""
         return self.deliveries(math.inf)

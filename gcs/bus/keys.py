@@ -110,12 +110,6 @@ def command_keys(fleet: str) -> tuple[str, str]:
     return base, f"{base}/**"
 
 
-def command_suffix(fleet: str, key: str) -> str:
-    """What follows ``oceano/<fleet>/command/`` in ``key`` (a verb, say); ``""`` if nothing does."""
-    base = command_key(fleet) + "/"
-    return key[len(base):] if key.startswith(base) else ""
-
-
 def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
     """Split ``oceano/<fleet>/vessel/<vessel id>/<kind>`` into ``(fleet, vessel id, kind)``.
 

@@ -169,8 +169,8 @@ def check_command_size(size: int) -> None:
 def decode_command(data: bytes, key: str, key_verb: str = "") -> dict:
     """The command object of a query's payload ``data`` (``b""``: none) asked on ``key``.
 
-    ``key_verb`` is the verb the key names (``command/<verb>``, see
-    :func:`gcs.bus.keys.command_suffix`): a payload without ``verb`` gets it, one with another
+    ``key_verb`` is the verb the key names (what follows ``command/``, as
+    :class:`gcs.bus.session.FleetBus` reads it): a payload without ``verb`` gets it, one with another
     verb is refused. Raises :class:`CommandRefused` over a bound and
     :class:`CommandPayloadError` for anything but a JSON object with a non-empty string verb.
     """

@@ -239,18 +239,6 @@ class FleetBus:
         """Put one fused estimate on ``vessel/<vessel>/state`` (call at every estimate)."""
         self.put(vessel, "state", state)
 
-    def put_path(self, vessel: int, path: Mapping[str, Any]) -> bool:
-        """Put the planned sub-waypoints on ``vessel/<vessel>/path``.
-
-        Returns False (and puts nothing) when the encoded path equals the last one put,
-        so the GCS may call this at every plan without flooding consoles.
-        """
-        return self.put(vessel, "path", path)
-
-    def put_link(self, vessel: int, link: Mapping[str, Any]) -> None:
-        """Put link statistics on ``vessel/<vessel>/link`` (about once a second)."""
-        self.put(vessel, "link", link)
-
     def put(self, vessel: int, kind: str, payload: Mapping[str, Any]) -> bool:
         """Encode and put one payload of ``kind``; returns whether it was put.
 

@@ -46,7 +46,7 @@ from planner.errors import FileRefusedError, PlannerError
 from planner.files import TRUSTED, FileAccess
 
 from ..errors import OperatorFileError
-from ..fusion import FusedState, Fusion, report_interval_s
+from ..fusion import Fusion, report_interval_s
 from ..linkplan import ChannelPlan
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
@@ -511,16 +511,9 @@ class GcsCore(Replanning):
         assert v.fused is not None
         return self.payloads.states([v], [v.fused])[0]
 
-    def _state_payloads(self, vessels: list[Vessel], states: list[FusedState]) -> list[dict]:
-        return self.payloads.states(vessels, states)
-
     def link_payload(self, v: Vessel, now_s: float) -> dict:
         return self.payloads.link(v, self.registry.vessels[v.vid], self.channel(v.network).plan,
                                   self.fusion.counts(v.vid), now_s)
-
-    def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
-        """WGS-84 (degrees) of a local ENU point, as state payloads place it."""
-        return self.payloads.geodetic(x_m, y_m)
 
     # ------------------------------------------------------------------ missions
     def assign_path(self, vid: int, waypoints_xy_m: np.ndarray, *, closed: bool = False,

@@ -72,7 +72,6 @@ from simulator.vehicle.missions import (
     MissionServer,
     MissionStored,
     Reply,
-    Upload,
     waypoint_items,
 )
 from simulator.vehicle.state import BoatState, Following, GnssFix, ReportedFrame, Whereabouts
@@ -274,10 +273,6 @@ class VehicleCore:
         return self.frame.origin
 
     @property
-    def origin_from_gcs(self) -> bool:
-        return self.frame.from_gcs
-
-    @property
     def plan(self):
         """The link plan in force (simulated time), or None."""
         return self.schedule.plan
@@ -303,11 +298,6 @@ class VehicleCore:
     @property
     def items(self) -> list[MissionItem]:
         return self.missions.items
-
-    @property
-    def _upload(self) -> Upload | None:
-        """The mission upload under way, if any."""
-        return self.missions.upload
 
     @property
     def mission_current(self) -> int:
@@ -363,11 +353,6 @@ class VehicleCore:
         """Store waypoints as a mission (item 0 home, then NAV_WAYPOINT items)."""
         home = self.home if self.home is not None else (self.origin.lat_deg, self.origin.lon_deg)
         self._apply([self.missions.store(waypoint_items(home, lat_deg, lon_deg))])
-
-    def clear_mission(self) -> None:
-        """Forget the mission; a running one stops (the boat holds station)."""
-        self.missions.clear()
-        self._apply([MissionCleared()])
 
     def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         """Queue a STATUSTEXT (as an acknowledgement: it explains a refusal)."""

@@ -43,7 +43,7 @@ def test_fleet_equals_per_vessel_filters(backend):
             if info.accepted:
                 np.testing.assert_array_equal(res.reason[b], info.reason)
         for i in range(n):
-            if single[i].initialised:
+            if single[i].x is not None:
                 x, P, ts = fleet.state(slots[i])
                 # P relative to its largest entry (variances span ~1e-6 .. 1e4)
                 worst = max(worst, np.abs(x - single[i].x).max(),

@@ -311,8 +311,8 @@ def test_late_joiner_query_returns_latest_of_every_vessel_at_once(bus, endpoint)
     for n in range(3):
         for sysid in (1, 2, 5, 9):
             bus.put_state(sysid, {"sysid": sysid, "n": n})
-    bus.put_path(2, {"points": [[0, 0], [10, 0]], "active_index": 1})
-    bus.put_link(9, {"loss": 0.25})
+    bus.put(2, "path", {"points": [[0, 0], [10, 0]], "active_index": 1})
+    bus.put(9, "link", {"loss": 0.25})
     with client(endpoint) as late:
         states = [r.ok for r in late.get("oceano/test/vessel/*/state", timeout=WAIT_S)]
         paths = [r.ok for r in late.get("oceano/test/vessel/*/path", timeout=WAIT_S)]
@@ -340,9 +340,9 @@ def test_unchanged_path_is_not_put_again(bus, endpoint):
         col = Collector()
         c.declare_subscriber("oceano/test/vessel/*/path", col)
         barrier(c, "test")
-        assert bus.put_path(3, path) is True
-        assert bus.put_path(3, dict(path)) is False
-        assert bus.put_path(3, {"points": [[0, 0], [6, 6]]}) is True
+        assert bus.put(3, "path", path) is True
+        assert bus.put(3, "path", dict(path)) is False
+        assert bus.put(3, "path", {"points": [[0, 0], [6, 6]]}) is True
         assert col.wait(lambda items: len(items) >= 2)
     assert [decoded(s)["points"][1] for s in col.items] == [[5, 5], [6, 6]]
     assert bus.stats().path_unchanged == 1 and bus.stats().puts_path == 2

@@ -63,7 +63,7 @@ url = "udpout:127.0.0.1:14551"
     core = cfg.core()
     assert core.rate_hz == 2.0 and core.roster == frozenset({1, 2, 1001}) and cfg.links[0].accept_unsigned
     assert cfg.missions[0].vid == 2 and Path(cfg.missions[0].file) == tmp_path / "m.toml"
-    assert cfg.mavlink_out_url == "udpout:127.0.0.1:14551"
+    assert cfg.mavlink_outs[0].url == "udpout:127.0.0.1:14551"
 
 
 def test_the_gcs_refuses_a_nested_typo_before_it_starts(tmp_path: Path) -> None:

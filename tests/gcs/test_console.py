@@ -99,7 +99,7 @@ def test_unknown_schema_and_foreign_keys_are_counted_not_applied():
     assert not view.apply("oceano/other/vessel/1/state", _state(1), 1.0)
     assert not view.apply("oceano/f/vessel/1/battery", _state(1), 1.0)
     assert not view.apply("oceano/f/vessel/1/state", [1, 2], 1.0)
-    assert view.unknown_schema == 3
+    assert sum(n for reason, n in view.ignored.items() if reason.startswith("schema:")) == 3
     assert view.ignored["foreign_key"] == 2 and view.ignored["not_object"] == 1
     assert view.vessels == {} and view.applied == 0
     assert "schema:oceano.state/2 1" in view.render(2.0)
@@ -260,7 +260,7 @@ def test_console_reconnects_when_the_router_comes_back(proc_cleanup):
     assert reader.until(lambda r: any(x.get("alive") is False for x in r), records)
     with FleetBus(BusConfig(fleet="t", listen=(endpoint,))) as again:
         # Put while the console is still away: it learns the path by re-querying.
-        again.put_path(7, {"points": [[0, 0], [9, 9]], "active_index": 0})
+        again.put(7, "path", {"points": [[0, 0], [9, 9]], "active_index": 0})
         again.declare_alive(7)
         assert reader.until(lambda r: any(x["key"].endswith("/path") for x in r), records)
         n = 1
@@ -284,7 +284,7 @@ def test_console_once_prints_a_table_with_every_vessel(proc_cleanup):
         for sysid in (3, 11, 42):
             bus.declare_alive(sysid)
             bus.put_state(sysid, _state(sysid, x_m=float(sysid) * 10.0))
-            bus.put_link(sysid, {"loss": 0.5})
+            bus.put(sysid, "link", {"loss": 0.5})
         bus.undeclare_alive(42)
         out = subprocess.run(
             _oceano("console", "--connect", endpoint, "--fleet", "t", "--once"),

@@ -215,7 +215,7 @@ def test_state_positions_agree_with_the_geodetic_conversion_of_paths() -> None:
 
     core = GcsCore()
     for x, y in ((1000.0, 1000.0), (-2500.0, 400.0), (300.0, -4000.0)):
-        lat, lon = core._geodetic(x, y)
+        lat, lon = core.payloads.geodetic(x, y)
         ref_lat, ref_lon = to_geodetic(x, y, core.config.origin)
         assert abs(lat - float(ref_lat)) * 111_000 < 0.02 and abs(lon - float(ref_lon)) * 60_000 < 0.02
 

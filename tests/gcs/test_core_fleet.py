@@ -111,7 +111,7 @@ def test_state_payload_numbers_are_the_fused_state_rounded_and_placed_and_nan_st
         vals = rng.normal(0, 1, 12) * np.array([100, 800, 800, 2, 2, 0.5, 0.5, 3, 0.3, 1, 1, 0.1])
         states.append(FusedState(v.vid, abs(vals[0]), *vals[1:], 0))
         vessels.append(v)
-    for v, s, p in zip(vessels, states, core._state_payloads(vessels, states)):
+    for v, s, p in zip(vessels, states, core.payloads.states(vessels, states)):
         assert p["vessel"] == v.vid and p["sysid"] == v.sysid and p["schema"] == "oceano.state/1"
         # to the shown digit (numpy's rint: an exact half may go the other way than round's)
         assert abs(p["x_m"] - s.x_m) <= 5.01e-4 and abs(p["y_m"] - s.y_m) <= 5.01e-4
@@ -122,7 +122,7 @@ def test_state_payload_numbers_are_the_fused_state_rounded_and_placed_and_nan_st
         lat, lon = to_geodetic(s.x_m, s.y_m, core.config.origin)
         assert abs(p["lat_deg"] - float(lat)) * 111_000 < 0.01 and abs(p["lon_deg"] - float(lon)) * 60_000 < 0.01
     bad = states[0]._replace(y_m=math.nan, sigma_heading_rad=math.inf)
-    p = core._state_payloads(vessels[:1], [bad])[0]
+    p = core.payloads.states(vessels[:1], [bad])[0]
     assert math.isnan(p["y_m"]) and math.isnan(p["lat_deg"]) and p["sigma_heading_rad"] == math.inf
     data, replaced = encode_payload("state", p)
     assert replaced and b'"y_m":null' in data and b'"sigma_heading_rad":null' in data

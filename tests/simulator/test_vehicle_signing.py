@@ -69,8 +69,8 @@ class Boat:
     def snapshot(self) -> dict:
         c = self.core
         return {"armed": c.guidance.armed, "mode": c.guidance.mode, "active": c.active, "plan": c.plan,
-                "origin_from_gcs": c.origin_from_gcs, "wp_radius": c.params["WP_RADIUS"].value,
-                "beacons": c.beacons, "last_hb": c.follower._last_hb_s, "upload": c._upload,
+                "origin_from_gcs": c.frame.from_gcs, "wp_radius": c.params["WP_RADIUS"].value,
+                "beacons": c.beacons, "last_hb": c.follower._last_hb_s, "upload": c.missions.upload,
                 "direct": c.guidance.direct}
 
 
