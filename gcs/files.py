@@ -86,10 +86,9 @@ class OperatorFiles:
             A file refused (missing, outside the folders, not regular, too large), the reads
             busy, or the read not done within ``timeout_s``.
         """
-        wanted = named_files(request)
-        if not wanted:
+        if not isinstance(request, dict) or not (wanted := named_files(request)):
             return None
-        verb = request["verb"]  # type: ignore[index]
+        verb = request["verb"]
         if not self._slots.acquire(blocking=False):
             self.stats["busy"] += 1
             raise OperatorFileError(f"{verb}: the GCS is still reading other files; try again", verb, wanted[0][0])

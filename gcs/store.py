@@ -202,8 +202,8 @@ def _check_vessel(vid: object, kind: object, next_pid: object) -> None:
 
 def _check_path(path_id: object, n: int, first: object, end: object, cur: object, payload: dict) -> None:
     _int("path_id", path_id, 1, MAX_PATH_ID)
-    _int("held_first", first, 0, n)
-    _int("held_end", end, first, n)  # type: ignore[arg-type]
+    held_first = _int("held_first", first, 0, n)
+    _int("held_end", end, held_first, n)
     _int("current_index", cur, 0, n - 1)
     if payload.get("path_id", path_id) != path_id:
         raise _Invalid(f"payload.path_id = {payload['path_id']!r} but the row's path_id is {path_id}")

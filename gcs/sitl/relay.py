@@ -41,13 +41,13 @@ class _Side(asyncio.DatagramProtocol):
         self.on_datagram = on_datagram
         self.transport: asyncio.DatagramTransport | None = None
 
-    def connection_made(self, transport) -> None:  # type: ignore[override]
+    def connection_made(self, transport) -> None:
         self.transport = transport
 
-    def datagram_received(self, data: bytes, addr) -> None:  # type: ignore[override]
+    def datagram_received(self, data: bytes, addr) -> None:
         self.on_datagram(self.side, (addr[0], addr[1]), data)
 
-    def error_received(self, exc: Exception) -> None:  # type: ignore[override]
+    def error_received(self, exc: Exception) -> None:
         # ICMP port-unreachable from a peer that is not up yet: a radio would not notice.
         pass
 
