@@ -241,7 +241,7 @@ class Status:
 
 
 def residual(i: int, q: int, pred: int, mults: Sequence[int]) -> int:
-    """Field ``i``'s count ``q`` less its prediction ``pred`` (counts); heading wraps to the nearest."""
+    """Field ``i``'s count ``q`` less its prediction ``pred`` (counts); a heading's wraps."""
     d = q - pred
     if i == HEADING:
         m = HEADING_COUNTS // mults[HEADING]

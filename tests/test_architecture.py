@@ -179,13 +179,14 @@ def test_the_cycle_check_sees_a_cycle() -> None:
 CODE = (*PACKAGES, "benchmarks")
 #: Files outside ``dialect/`` that may import ``dialect._generated``, and why.
 GENERATED_IMPORTERS = {
-    "tests/dialect/test_generated.py": "tests the generated module itself: mavgen's bytes, all of common",
+    "tests/dialect/test_generated.py": "tests the generated module itself (mavgen's bytes)",
 }
 #: (module, private name) uses allowed across modules, and why.
+_MIXIN = "the Replanning mixin's: house-shell's Replanner makes it public (drop at the merge)"
 PRIVATE_ALLOWED = {
-    ("gcs.core.verbs", "_replan"): "the Replanning mixin's; house-shell's Replanner makes it public",
-    ("gcs.core.verbs", "_traffic"): "the Replanning mixin's; house-shell's Replanner makes it public",
-    ("gcs.core.verbs", "_plan_for"): "the Replanning mixin's; house-shell's Replanner makes it public",
+    ("gcs.core.verbs", "_replan"): _MIXIN,
+    ("gcs.core.verbs", "_traffic"): _MIXIN,
+    ("gcs.core.verbs", "_plan_for"): _MIXIN,
 }
 
 
@@ -253,7 +254,7 @@ def test_only_the_dialect_imports_its_generated_module() -> None:
                 continue
             if any(t.startswith("dialect._generated") for t in targets):
                 offenders.append(f"{rel}:{node.lineno}")
-    assert not offenders, f"import the face (import dialect as mav), not dialect._generated: {offenders}"
+    assert not offenders, f"import dialect as mav (the face), not dialect._generated: {offenders}"
 
 
 def test_the_face_has_every_name_the_tree_asks_of_it() -> None:
@@ -267,7 +268,8 @@ def test_the_face_has_every_name_the_tree_asks_of_it() -> None:
                    for a in n.names if a.name == "dialect"}
         missing += [f"{rel}:{n.lineno} {n.attr}" for n in ast.walk(tree)
                     if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Name)
-                    and n.value.id in aliases and n.attr not in exported and not n.attr.startswith("__")]
+                    and n.value.id in aliases and n.attr not in exported
+                    and not n.attr.startswith("__")]
     assert not missing, f"add these to dialect/__init__.py's tuples: {missing}"
 
 
@@ -279,7 +281,8 @@ def test_the_face_is_lazy_and_every_name_resolves() -> None:
             "assert dialect.MAVLink is dialect.pymavlink_module().MAVLink\n"
             "print(len(values))\n")
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True)
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True,
+                         text=True)
     assert out.returncode == 0, out.stderr
     import dialect
 
