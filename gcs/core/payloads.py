@@ -110,13 +110,6 @@ class Payloads:
         return out
 
     # ------------------------------------------------------------------ the globe
-    def geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
-        """WGS-84 (degrees, to 1e-8) of a local ENU point, as state payloads place it."""
-        state = np.zeros((1, 14))
-        state[0, 2:4] = x_m, y_m  # FusedState's x_m, y_m
-        lat, lon = display_rows(state, self.geo)[0, -2:].tolist()
-        return lat, lon
-
     def geodetic_arrays(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """WGS-84 (degrees) of local ENU points, by the full conversion (paths)."""
         from planner import to_geodetic

@@ -211,13 +211,18 @@ def test_a_refused_window_is_retried_on_the_timeout_not_in_a_loop() -> None:
 
 
 def test_state_positions_agree_with_the_geodetic_conversion_of_paths() -> None:
+    from gcs.core import Vessel
+    from gcs.fusion import FusedState
     from planner import to_geodetic
 
     core = GcsCore()
-    for x, y in ((1000.0, 1000.0), (-2500.0, 400.0), (300.0, -4000.0)):
-        lat, lon = core.payloads.geodetic(x, y)
+    points = ((1000.0, 1000.0), (-2500.0, 400.0), (300.0, -4000.0))
+    vessels = [Vessel(k + 1) for k in range(len(points))]
+    states = [FusedState(v.vid, 0.0, x, y, *([0.0] * 10)) for v, (x, y) in zip(vessels, points)]
+    for (x, y), p in zip(points, core.payloads.states(vessels, states)):
         ref_lat, ref_lon = to_geodetic(x, y, core.config.origin)
-        assert abs(lat - float(ref_lat)) * 111_000 < 0.02 and abs(lon - float(ref_lon)) * 60_000 < 0.02
+        assert abs(p["lat_deg"] - float(ref_lat)) * 111_000 < 0.02
+        assert abs(p["lon_deg"] - float(ref_lon)) * 60_000 < 0.02
 
 
 def test_link_plans_due_together_go_as_one_frame_and_each_vessel_acknowledges_its_own() -> None:
