@@ -30,20 +30,28 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
+sys.path.insert(
+    0, str(Path(__file__).resolve().parents[1])
+)  # the repository, before benchmarks/gcs.py
 
-from dialect import telemetry_codec as tc  # noqa: E402
-from dialect.budget import ARDUPILOT_STREAM_HZ, LinkParams, realistic_samples, standard_boat  # noqa: E402
-from dialect.codec import SAMPLE_FIELDS  # noqa: E402
-from dialect.messages import SampleBatch, Telemetry  # noqa: E402
-from dialect.stream import Frame, FrameParser  # noqa: E402
-from gcs.core import CoreConfig, GcsCore  # noqa: E402
-from gcs.linkplan import DEFAULT_STEPS, VesselTraffic, batch_frame_bytes, plan_channel, telemetry_frame_bytes  # noqa: E402
-from gcs.sitl.harness import Harness  # noqa: E402
-from planner import bundled_mission_path, load_mission  # noqa: E402
-from simulator.fleet import SimFleet  # noqa: E402
-from simulator.radio import RadioChannel, RadioParams  # noqa: E402
-from simulator.vehicle.config import VehicleConfig  # noqa: E402
+from dialect import telemetry_codec as tc
+from dialect.budget import ARDUPILOT_STREAM_HZ, LinkParams, realistic_samples, standard_boat
+from dialect.codec import SAMPLE_FIELDS
+from dialect.messages import SampleBatch, Telemetry
+from dialect.stream import Frame, FrameParser
+from gcs.core import CoreConfig, GcsCore
+from gcs.linkplan import (
+    DEFAULT_STEPS,
+    VesselTraffic,
+    batch_frame_bytes,
+    plan_channel,
+    telemetry_frame_bytes,
+)
+from gcs.sitl.harness import Harness
+from planner import bundled_mission_path, load_mission
+from simulator.fleet import SimFleet
+from simulator.radio import RadioChannel, RadioParams
+from simulator.vehicle.config import VehicleConfig
 
 BPS = 960.0  # 9600 baud 8N1
 USABLE = 0.85 * BPS
@@ -70,9 +78,14 @@ def _per_boat_bytes(**kw) -> float:
 def levers() -> None:
     print("1. the levers (5 Hz, 1 s cycle, 9600 8N1, 15 % uplink reserve; plan_channel)")
     rows = [
-        ("today's encoding: SAMPLE_BATCH + HEARTBEAT + PATH_ACK, 10 ms guard", dict(encoding="batch", guard_s=0.01)),
-        ("+ status folded, residuals, Rice codes (TELEMETRY, full resolution)",
-         dict(steps=tc.FULL_STEPS, guard_s=0.01)),
+        (
+            "today's encoding: SAMPLE_BATCH + HEARTBEAT + PATH_ACK, 10 ms guard",
+            dict(encoding="batch", guard_s=0.01),
+        ),
+        (
+            "+ status folded, residuals, Rice codes (TELEMETRY, full resolution)",
+            dict(steps=tc.FULL_STEPS, guard_s=0.01),
+        ),
         ("+ steps tied to the noise (sigma/4)", dict(guard_s=0.01)),
         ("+ guard from the radio's turnaround (5 ms)", dict()),
         ("  the same, signed", dict(signed=True)),
@@ -81,20 +94,28 @@ def levers() -> None:
     for name, kw in rows:
         print(f"  {name:<72} {_per_boat_bytes(**kw):>12.1f} {_boats_1s(**kw):>6d}")
     frame = telemetry_frame_bytes(5, DEFAULT_STEPS)
-    print(f"  (frame sizes: SAMPLE_BATCH of 5 {batch_frame_bytes(5)} B, TELEMETRY of 5 full {telemetry_frame_bytes(5, tc.FULL_STEPS)} B, "
-          f"at sigma/4 {frame} B; the largest of a realistic run, with a path in the status)")
+    print(
+        f"  (frame sizes: SAMPLE_BATCH of 5 {batch_frame_bytes(5)} B, TELEMETRY of 5 full {telemetry_frame_bytes(5, tc.FULL_STEPS)} B, "
+        f"at sigma/4 {frame} B; the largest of a realistic run, with a path in the status)"
+    )
     samples = realistic_samples(n=400)
     times = [s.time_boot_ms for s in samples]
     counts = [tc.quantize(s.values, int(s.valid), DEFAULT_STEPS) for s in samples]
     floor = tc.residual_entropy_bits(times, counts, DEFAULT_STEPS)
     ideal = 12 + 4 + (floor * 4 + 100) / 8  # one absolute sample (~100 bit) and four at the floor
     std = standard_boat(LinkParams(), ARDUPILOT_STREAM_HZ, "ardupilot_default")
-    print(f"  ideal (entropy floor: one absolute sample, four residual samples at {floor:.1f} bit, no status): "
-          f"{ideal:.1f} B/boat-cycle, {int(USABLE // (ideal + 4.8))} boats")
-    print(f"  standard MAVLink streams at ArduPilot's default rates ({std.description}): "
-          f"{std.bytes_per_boat_s:.0f} B/boat-s, {std.max_boats} boats")
+    print(
+        f"  ideal (entropy floor: one absolute sample, four residual samples at {floor:.1f} bit, no status): "
+        f"{ideal:.1f} B/boat-cycle, {int(USABLE // (ideal + 4.8))} boats"
+    )
+    print(
+        f"  standard MAVLink streams at ArduPilot's default rates ({std.description}): "
+        f"{std.bytes_per_boat_s:.0f} B/boat-s, {std.max_boats} boats"
+    )
     print()
-    print("  the residual section of a 5-sample frame at sigma/4 (bits per sample; fields and time steps)")
+    print(
+        "  the residual section of a 5-sample frame at sigma/4 (bits per sample; fields and time steps)"
+    )
     for name, bits in _residual_codings(times, counts).items():
         print(f"  {name:<48} {bits:6.1f}")
     print(f"  {'entropy of the quantised residuals (the floor)':<48} {floor:6.1f}")
@@ -103,23 +124,28 @@ def levers() -> None:
 
 def _residual_codings(times: list[int], counts: list[tuple[int, ...]]) -> dict[str, float]:
     """Bits per further sample of 5-sample batches, coded four ways (same steps, same samples)."""
-    out = {"fixed widths on deltas (SAMPLE_BATCH's)": 0.0, "Rice on deltas": 0.0,
-           "Rice on predicted residuals (TELEMETRY's)": 0.0}
+    out = {
+        "fixed widths on deltas (SAMPLE_BATCH's)": 0.0,
+        "Rice on deltas": 0.0,
+        "Rice on predicted residuals (TELEMETRY's)": 0.0,
+    }
     n = 0
     for i in range(0, len(counts) - 4, 5):
-        cs, ts = counts[i:i + 5], times[i:i + 5]
+        cs, ts = counts[i : i + 5], times[i : i + 5]
         deltas, resid = [[] for _ in SAMPLE_FIELDS], [[] for _ in SAMPLE_FIELDS]
         dts = [ts[k] - ts[k - 1] for k in range(1, 5)]
         for k in range(1, 5):
             pred = tc.predict(cs[k - 1], dts[k - 1], DEFAULT_STEPS)
             for f in range(len(SAMPLE_FIELDS)):
-                deltas[f].append(tc._residual(f, cs[k][f], cs[k - 1][f], DEFAULT_STEPS))
-                resid[f].append(tc._residual(f, cs[k][f], pred[f], DEFAULT_STEPS))
+                deltas[f].append(tc.residual(f, cs[k][f], cs[k - 1][f], DEFAULT_STEPS))
+                resid[f].append(tc.residual(f, cs[k][f], pred[f], DEFAULT_STEPS))
         dt_bits = 5 + max(d.bit_length() for d in dts) * 4  # as SAMPLE_BATCH: a width, then fixed
-        fixed = dt_bits + sum(5 + 4 * max(((abs(v) * 2).bit_length() for v in col), default=0) for col in deltas)
-        zz = [[tc._zigzag(v) for v in col] for col in deltas]
-        zr = [[tc._zigzag(v) for v in col] for col in resid]
-        dt_rice = 9 + 3 + sum(tc.rice_bits(tc._zigzag(dts[j] - dts[j - 1]), 1) for j in range(1, 4))
+        fixed = dt_bits + sum(
+            5 + 4 * max(((abs(v) * 2).bit_length() for v in col), default=0) for col in deltas
+        )
+        zz = [[tc.zigzag(v) for v in col] for col in deltas]
+        zr = [[tc.zigzag(v) for v in col] for col in resid]
+        dt_rice = 9 + 3 + sum(tc.rice_bits(tc.zigzag(dts[j] - dts[j - 1]), 1) for j in range(1, 4))
         rice_d = dt_rice + sum(3 + sum(tc.rice_bits(u, tc.best_k(c)) for u in c) for c in zz)
         rice_r = dt_rice + sum(3 + sum(tc.rice_bits(u, tc.best_k(c)) for u in c) for c in zr)
         out["fixed widths on deltas (SAMPLE_BATCH's)"] += fixed
@@ -131,10 +157,14 @@ def _residual_codings(times: list[int], counts: list[tuple[int, ...]]) -> dict[s
 
 def run_fleet(n: int, seconds: float, seed: int, old: bool, mission) -> dict:
     """N boats switched on together at 5 % loss; figures over the last third of the run."""
-    cfg = CoreConfig(origin=mission.origin, **({"encoding": "batch", "guard_s": 0.01, "step_fraction": 0.0}
-                                               if old else {}))
+    cfg = CoreConfig(
+        origin=mission.origin,
+        **({"encoding": "batch", "guard_s": 0.01, "step_fraction": 0.0} if old else {}),
+    )
     core = GcsCore(cfg)
-    sim = SimFleet(n, mission.origin, seed=seed, config=VehicleConfig(downlink="batch") if old else None)
+    sim = SimFleet(
+        n, mission.origin, seed=seed, config=VehicleConfig(downlink="batch") if old else None
+    )
     radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
     h = Harness(core, sim, radio, keep_states=False)
     boot = {c.sysid: c.boot_s for c in sim.cores}
@@ -149,8 +179,11 @@ def run_fleet(n: int, seconds: float, seed: int, old: bool, mission) -> dict:
             for f in parser.feed(data):
                 if isinstance(f, Frame) and f.msgid in (54001, 54008):
                     try:
-                        msg = (SampleBatch.from_mavlink(f.message) if f.msgid == 54001
-                               else Telemetry.from_mavlink(f.message, DEFAULT_STEPS))
+                        msg = (
+                            SampleBatch.from_mavlink(f.message)
+                            if f.msgid == 54001
+                            else Telemetry.from_mavlink(f.message, DEFAULT_STEPS)
+                        )
                     except ValueError:
                         continue
                     for s in msg.samples:
@@ -175,8 +208,10 @@ def run_fleet(n: int, seconds: float, seed: int, old: bool, mission) -> dict:
     return {
         "plan": f"{len(plan.slots)}x {plan.rate_hz:g} Hz / {plan.cycle_s:g} s" if plan else "-",
         "rate": sum(got.values()) / max(1, n) / window,
-        "age50": float(np.percentile(a, 50)), "age99": float(np.percentile(a, 99)),
-        "coll": radio.stats.collisions, "coll_steady": radio.stats.collisions - coll_at,
+        "age50": float(np.percentile(a, 50)),
+        "age99": float(np.percentile(a, 99)),
+        "coll": radio.stats.collisions,
+        "coll_steady": radio.stats.collisions - coll_at,
         "join": max(joined.values()) if len(joined) == n else math.inf,
         "util": (radio.stats.busy_s - busy_at) / window,
     }
@@ -184,19 +219,25 @@ def run_fleet(n: int, seconds: float, seed: int, old: bool, mission) -> dict:
 
 def fleets(seconds: float, max_boats: int, seed: int) -> None:
     mission = load_mission(bundled_mission_path())
-    print(f"2. N boats switched on together, 5 % loss, {seconds:g} simulated s each (figures over the last third;"
-          " join: switch-on to the last boat's slot)")
-    head = (f"  {'N':>3} | {'plan':<18} {'Hz/boat':>7} {'age p50':>7} {'p99':>6} {'coll':>5} {'steady':>6} "
-            f"{'join s':>6} {'util':>5} | peer: {'plan':<18} {'Hz/boat':>7} {'p99':>6} {'coll':>5} {'join s':>6}")
+    print(
+        f"2. N boats switched on together, 5 % loss, {seconds:g} simulated s each (figures over the last third;"
+        " join: switch-on to the last boat's slot)"
+    )
+    head = (
+        f"  {'N':>3} | {'plan':<18} {'Hz/boat':>7} {'age p50':>7} {'p99':>6} {'coll':>5} {'steady':>6} "
+        f"{'join s':>6} {'util':>5} | peer: {'plan':<18} {'Hz/boat':>7} {'p99':>6} {'coll':>5} {'join s':>6}"
+    )
     print(head)
     t0 = time.perf_counter()
     for n in range(1, max_boats + 1):
         new = run_fleet(n, seconds, seed, False, mission)
         old = run_fleet(n, seconds, seed, True, mission)
-        print(f"  {n:>3} | {new['plan']:<18} {new['rate']:>7.2f} {new['age50']:>7.2f} {new['age99']:>6.2f} "
-              f"{new['coll']:>5d} {new['coll_steady']:>6d} {new['join']:>6.1f} {new['util']:>5.0%} | "
-              f"      {old['plan']:<18} {old['rate']:>7.2f} {old['age99']:>6.2f} {old['coll']:>5d} {old['join']:>6.1f}",
-              flush=True)
+        print(
+            f"  {n:>3} | {new['plan']:<18} {new['rate']:>7.2f} {new['age50']:>7.2f} {new['age99']:>6.2f} "
+            f"{new['coll']:>5d} {new['coll_steady']:>6d} {new['join']:>6.1f} {new['util']:>5.0%} | "
+            f"      {old['plan']:<18} {old['rate']:>7.2f} {old['age99']:>6.2f} {old['coll']:>5d} {old['join']:>6.1f}",
+            flush=True,
+        )
     print(f"  ({time.perf_counter() - t0:.0f} s of wall time)")
 
 
@@ -207,16 +248,31 @@ def join_trace(n: int, seconds: float, seed: int, mission) -> None:
     radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
     h = Harness(core, sim, radio, keep_states=False)
     print(f"\njoin trace: {n} boats switched on together, 5 % loss, seed {seed}")
-    print(f"  {'t s':>5} {'slots':>5} {'plan':>4} {'cycle':>5} {'boats with a plan':>17} {'collisions':>10}")
+    print(
+        f"  {'t s':>5} {'slots':>5} {'plan':>4} {'cycle':>5} {'boats with a plan':>17} {'collisions':>10}"
+    )
     joined: dict[int, float] = {}
     last = None
     while h.t_s < seconds - 1e-9 and len(joined) < n:
         h.run(0.1)
-        joined.update({c.sysid: h.t_s for c in sim.cores if c.schedule.plan is not None and c.sysid not in joined})
+        joined.update(
+            {
+                c.sysid: h.t_s
+                for c in sim.cores
+                if c.schedule.plan is not None and c.sysid not in joined
+            }
+        )
         plan = core.plan
-        row = (len(plan.slots) if plan else 0, plan.plan_id if plan else 0, plan.cycle_s if plan else 0.0, len(joined))
+        row = (
+            len(plan.slots) if plan else 0,
+            plan.plan_id if plan else 0,
+            plan.cycle_s if plan else 0.0,
+            len(joined),
+        )
         if row != last:
-            print(f"  {h.t_s:5.1f} {row[0]:5d} {row[1]:4d} {row[2]:5.1f} {row[3]:17d} {radio.stats.collisions:10d}")
+            print(
+                f"  {h.t_s:5.1f} {row[0]:5d} {row[1]:4d} {row[2]:5.1f} {row[3]:17d} {radio.stats.collisions:10d}"
+            )
             last = row
     print(f"  join: {max(joined.values()) if len(joined) == n else math.inf:.1f} s")
 
@@ -229,43 +285,78 @@ def join_runs(n: int, seeds: int, seconds: float, mission, spread_s: float = 0.0
     from gcs.core import Notice
 
     within = f" within {spread_s:g} s" if spread_s else ""
-    print(f"\n3. join: {n} boats switched on together{within}, 5 % loss, seeds 1-{seeds} "
-          "(from the first switch-on to the last boat's slot)")
-    print(f"  {'seed':>4} {'join s':>6} {'cycles':>6} {'plans':>5} {'for many':>8} {'coll':>4} {'lost':>4} {'out of retries':>14}")
+    print(
+        f"\n3. join: {n} boats switched on together{within}, 5 % loss, seeds 1-{seeds} "
+        "(from the first switch-on to the last boat's slot)"
+    )
+    print(
+        f"  {'seed':>4} {'join s':>6} {'cycles':>6} {'plans':>5} {'for many':>8} {'coll':>4} {'lost':>4} {'out of retries':>14}"
+    )
     times: list[float] = []
     for seed in range(1, seeds + 1):
         core = GcsCore(CoreConfig(origin=mission.origin))
         on = np.random.default_rng([seed, 0x50]).uniform(0.0, spread_s, n) if spread_s else None
-        sim = SimFleet(n, mission.origin, seed=seed, switch_on_s=None if on is None else list(on - on.min()))
+        sim = SimFleet(
+            n, mission.origin, seed=seed, switch_on_s=None if on is None else list(on - on.min())
+        )
         radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
         h = Harness(core, sim, radio, keep_states=False)
         warnings: list[str] = []
-        h.on_action = lambda a, t: warnings.append(a.text) if isinstance(a, Notice) and a.level != "info" else None
+        h.on_action = lambda a, t: (
+            warnings.append(a.text) if isinstance(a, Notice) and a.level != "info" else None
+        )
         joined: dict[int, float] = {}
         while h.t_s < seconds - 1e-9 and len(joined) < n:
             h.run(0.1)
-            joined.update({c.sysid: h.t_s for c in sim.cores if c.schedule.plan is not None and c.sysid not in joined})
+            joined.update(
+                {
+                    c.sysid: h.t_s
+                    for c in sim.cores
+                    if c.schedule.plan is not None and c.sysid not in joined
+                }
+            )
         t = max(joined.values()) if len(joined) == n else math.inf
         times.append(t)
         cycle = core.plan.cycle_s if core.plan else math.nan
-        print(f"  {seed:>4} {t:>6.1f} {t / cycle:>6.1f} {core.plan.plan_id if core.plan else 0:>5} "
-              f"{core.stats.get('plans_for_many', 0):>8} {radio.stats.collisions:>4} "
-              f"{sum('lost' in w for w in warnings):>4} {sum('retries' in w for w in warnings):>14}")
+        print(
+            f"  {seed:>4} {t:>6.1f} {t / cycle:>6.1f} {core.plan.plan_id if core.plan else 0:>5} "
+            f"{core.stats.get('plans_for_many', 0):>8} {radio.stats.collisions:>4} "
+            f"{sum('lost' in w for w in warnings):>4} {sum('retries' in w for w in warnings):>14}"
+        )
     a = np.array(times)
-    print(f"  join p50 {np.median(a):.1f} s, max {a.max():.1f} s; within 5 cycles in {int((a <= 5.0).sum())} of {seeds}")
+    print(
+        f"  join p50 {np.median(a):.1f} s, max {a.max():.1f} s; within 5 cycles in {int((a <= 5.0).sum())} of {seeds}"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seconds", type=float, default=24.0, help="simulated seconds per fleet run")
+    parser.add_argument(
+        "--seconds", type=float, default=24.0, help="simulated seconds per fleet run"
+    )
     parser.add_argument("--max-boats", type=int, default=16)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--join-trace", type=int, default=0, metavar="N",
-                        help="only trace the join of N boats (the plan and who holds it, as it changes)")
-    parser.add_argument("--join-seeds", type=int, default=20, metavar="K",
-                        help="the join of 12 boats is run with seeds 1..K (0: not at all)")
-    parser.add_argument("--join-spread", type=float, default=1.0, metavar="S",
-                        help="the 12 boats are switched on at random within S seconds (0: at once)")
+    parser.add_argument(
+        "--join-trace",
+        type=int,
+        default=0,
+        metavar="N",
+        help="only trace the join of N boats (the plan and who holds it, as it changes)",
+    )
+    parser.add_argument(
+        "--join-seeds",
+        type=int,
+        default=20,
+        metavar="K",
+        help="the join of 12 boats is run with seeds 1..K (0: not at all)",
+    )
+    parser.add_argument(
+        "--join-spread",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="the 12 boats are switched on at random within S seconds (0: at once)",
+    )
     args = parser.parse_args()
     if args.join_trace:
         join_trace(args.join_trace, args.seconds, args.seed, load_mission(bundled_mission_path()))
@@ -273,7 +364,13 @@ def main() -> None:
     levers()
     fleets(args.seconds, args.max_boats, args.seed)
     if args.join_seeds:
-        join_runs(12, args.join_seeds, args.seconds, load_mission(bundled_mission_path()), args.join_spread)
+        join_runs(
+            12,
+            args.join_seeds,
+            args.seconds,
+            load_mission(bundled_mission_path()),
+            args.join_spread,
+        )
 
 
 if __name__ == "__main__":

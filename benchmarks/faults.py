@@ -23,11 +23,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from gcs.core import Alive, CoreConfig, GcsCore  # noqa: E402
-from gcs.sitl.harness import Harness, truth_at  # noqa: E402
-from planner import GeoOrigin, bundled_mission_path, load_mission  # noqa: E402
-from simulator.fleet import SimFleet  # noqa: E402
-from simulator.radio import GilbertElliott, RadioChannel, RadioParams  # noqa: E402
+from gcs.core import Alive, CoreConfig, GcsCore
+from gcs.sitl.harness import Harness, truth_at
+from planner import GeoOrigin, bundled_mission_path, load_mission
+from simulator.fleet import SimFleet
+from simulator.radio import GilbertElliott, RadioChannel, RadioParams
 
 ROUTE = [[0.0, 0.0], [120.0, 0.0], [120.0, 60.0]]
 CASES = [
@@ -58,19 +58,35 @@ def run_case(params: RadioParams, *, boats: int, seed: int, limfjord: bool, max_
     t_assign = h.t_s
     for s in range(1, boats + 1):
         if mission:
-            core.command({"verb": "assign", "sysid": s, "mission": str(bundled_mission_path()),
-                          "offset_m": [0, 8 * (s - 1)], "start": True}, h.t_s)
+            core.command(
+                {
+                    "verb": "assign",
+                    "sysid": s,
+                    "mission": str(bundled_mission_path()),
+                    "offset_m": [0, 8 * (s - 1)],
+                    "start": True,
+                },
+                h.t_s,
+            )
         else:
-            core.command({"verb": "assign", "sysid": s, "waypoints": [[x, y - 10.0 * (s - 1)] for x, y in ROUTE],
-                          "start": True}, h.t_s)
+            core.command(
+                {
+                    "verb": "assign",
+                    "sysid": s,
+                    "waypoints": [[x, y - 10.0 * (s - 1)] for x, y in ROUTE],
+                    "start": True,
+                },
+                h.t_s,
+            )
     # Mid-mission the last boat falls silent for 8 s: when does the GCS declare it lost?
     silent = boats
     lost_at: list[float] = []
     h.run(30.0)
     t_mute = h.t_s
     # Only the declaration after the mute counts (a burst may have declared it lost before).
-    h.on_action = lambda a, t: lost_at.append(t) if isinstance(a, Alive) and a.vid == silent and not a.alive \
-        else None
+    h.on_action = lambda a, t: (
+        lost_at.append(t) if isinstance(a, Alive) and a.vid == silent and not a.alive else None
+    )
     h.muted_boats.add(silent)
     h.run(8.0)
     h.muted_boats.clear()
@@ -87,7 +103,9 @@ def run_case(params: RadioParams, *, boats: int, seed: int, limfjord: bool, max_
         st = [p for p in h.stats.published if p["sysid"] == s]
         t = np.array([p["t_s"] for p in st])
         tx, ty = truth_at(sim, s - 1, t)
-        e2 = (np.array([p["x_m"] for p in st]) - tx) ** 2 + (np.array([p["y_m"] for p in st]) - ty) ** 2
+        e2 = (np.array([p["x_m"] for p in st]) - tx) ** 2 + (
+            np.array([p["y_m"] for p in st]) - ty
+        ) ** 2
         rmse.append(float(np.sqrt(np.mean(e2))))
         v = core.vessels[s]
         if v.path is not None and v.path.last_ack_delay_s is not None:
@@ -95,49 +113,75 @@ def run_case(params: RadioParams, *, boats: int, seed: int, limfjord: bool, max_
     acked = sum(v.path.windows_acked for v in core.vessels.values() if v.path is not None)
     sent = sum(v.path.windows_sent for v in core.vessels.values() if v.path is not None)
     r = h.radio.stats
-    return {"rmse_m": float(np.mean(rmse)), "completed": len(finished_at), "boats": boats,
-            "t_complete_s": max(finished_at.values()) if len(finished_at) == boats else float("nan"),
-            "window_delay_s": float(np.mean(delays)) if delays else float("nan"),
-            "windows_acked": acked, "windows_sent": sent,
-            "lost_after_s": (lost_at[0] - t_mute) if lost_at else float("nan"),
-            "frames_lost": r.dropped_random + r.dropped_burst + r.collisions, "frames_sent": r.frames_sent,
-            "corrupted": r.corrupted, "duplicated": r.duplicated, "reordered": r.reordered,
-            "wall_s": time.perf_counter() - wall0}
+    return {
+        "rmse_m": float(np.mean(rmse)),
+        "completed": len(finished_at),
+        "boats": boats,
+        "t_complete_s": max(finished_at.values()) if len(finished_at) == boats else float("nan"),
+        "window_delay_s": float(np.mean(delays)) if delays else float("nan"),
+        "windows_acked": acked,
+        "windows_sent": sent,
+        "lost_after_s": (lost_at[0] - t_mute) if lost_at else float("nan"),
+        "frames_lost": r.dropped_random + r.dropped_burst + r.collisions,
+        "frames_sent": r.frames_sent,
+        "corrupted": r.corrupted,
+        "duplicated": r.duplicated,
+        "reordered": r.reordered,
+        "wall_s": time.perf_counter() - wall0,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--boats", type=int, default=2)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--limfjord", action="store_true", help="sail the bundled Limfjord survey (slow)")
-    ap.add_argument("--max-s", type=float, default=None, help="simulated seconds allowed per mission")
+    ap.add_argument(
+        "--limfjord", action="store_true", help="sail the bundled Limfjord survey (slow)"
+    )
+    ap.add_argument(
+        "--max-s", type=float, default=None, help="simulated seconds allowed per mission"
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     max_s = args.max_s or (1500.0 if args.limfjord else 400.0)
     rows = []
     for name, params in CASES:
-        rows.append({"case": name, **run_case(params, boats=args.boats, seed=args.seed, limfjord=args.limfjord,
-                                              max_s=max_s)})
+        rows.append(
+            {
+                "case": name,
+                **run_case(
+                    params, boats=args.boats, seed=args.seed, limfjord=args.limfjord, max_s=max_s
+                ),
+            }
+        )
     if args.json:
         print(json.dumps(rows, indent=1))
         return 0
     peer = rows[0]
-    print(f"link faults, {args.boats} boats, {'Limfjord survey' if args.limfjord else 'route ' + str(ROUTE)}, "
-          f"seed {args.seed}; peer = the clean link")
-    head = (f"{'case':<27} {'RMSE m':>7} {'×clean':>6} {'done':>5} {'t done s':>8} {'×clean':>6} "
-            f"{'win s':>6} {'acked/sent':>10} {'lost s':>6} {'lost fr':>8} {'wall s':>6}")
+    print(
+        f"link faults, {args.boats} boats, {'Limfjord survey' if args.limfjord else 'route ' + str(ROUTE)}, "
+        f"seed {args.seed}; peer = the clean link"
+    )
+    head = (
+        f"{'case':<27} {'RMSE m':>7} {'×clean':>6} {'done':>5} {'t done s':>8} {'×clean':>6} "
+        f"{'win s':>6} {'acked/sent':>10} {'lost s':>6} {'lost fr':>8} {'wall s':>6}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['case']:<27} {r['rmse_m']:7.3f} {r['rmse_m'] / peer['rmse_m']:6.2f} "
-              f"{r['completed']:>2}/{r['boats']:<2} {r['t_complete_s']:8.1f} "
-              f"{r['t_complete_s'] / peer['t_complete_s']:6.2f} {r['window_delay_s']:6.2f} "
-              f"{r['windows_acked']:>4}/{r['windows_sent']:<5} {r['lost_after_s']:6.2f} "
-              f"{r['frames_lost']:>4}/{r['frames_sent']:<5} {r['wall_s']:6.1f}")
+        print(
+            f"{r['case']:<27} {r['rmse_m']:7.3f} {r['rmse_m'] / peer['rmse_m']:6.2f} "
+            f"{r['completed']:>2}/{r['boats']:<2} {r['t_complete_s']:8.1f} "
+            f"{r['t_complete_s'] / peer['t_complete_s']:6.2f} {r['window_delay_s']:6.2f} "
+            f"{r['windows_acked']:>4}/{r['windows_sent']:<5} {r['lost_after_s']:6.2f} "
+            f"{r['frames_lost']:>4}/{r['frames_sent']:<5} {r['wall_s']:6.1f}"
+        )
     ok = all(r["completed"] == r["boats"] for r in rows if not r["case"].startswith("loss 30"))
     lost_ok = all(r["lost_after_s"] <= 3.0 + 0.01 for r in rows)
-    print(f"targets: every mission completes up to 20 % loss: {'yes' if ok else 'NO'}; "
-          f"silent boat declared lost within 3 s: {'yes' if lost_ok else 'NO'}")
+    print(
+        f"targets: every mission completes up to 20 % loss: {'yes' if ok else 'NO'}; "
+        f"silent boat declared lost within 3 s: {'yes' if lost_ok else 'NO'}"
+    )
     return 0
 
 

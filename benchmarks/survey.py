@@ -37,9 +37,17 @@ def areas():
     hull = MultiPoint([(0, 0), (900, 80), (1100, 500), (400, 700), (-100, 350)]).convex_hull
     yield "convex pentagon", hull, hull.buffer(MARGIN + 20.0)
     bay = box(500.0, -100.0, 700.0, 300.0)
-    yield "concave (bay)", rect.difference(bay.buffer(MARGIN + 1.0)), rect.buffer(MARGIN + 20.0).difference(bay)
+    yield (
+        "concave (bay)",
+        rect.difference(bay.buffer(MARGIN + 1.0)),
+        rect.buffer(MARGIN + 20.0).difference(bay),
+    )
     isles = Point(400.0, 250.0).buffer(60.0).union(Point(850.0, 200.0).buffer(40.0))
-    yield "two islands", rect.difference(isles.buffer(MARGIN + 1.0)), rect.buffer(MARGIN + 20.0).difference(isles)
+    yield (
+        "two islands",
+        rect.difference(isles.buffer(MARGIN + 1.0)),
+        rect.buffer(MARGIN + 20.0).difference(isles),
+    )
     lim = load_area("limfjord")
     yield "limfjord (moorings)", lim.area, lim.water
 
@@ -49,12 +57,20 @@ def boats_for(area, water, n: int, heterogeneous: bool = False) -> list[Boat]:
     ring = area.buffer(MARGIN + 12.0).exterior.intersection(water.buffer(-0.5 * MARGIN))
     ring = max(getattr(ring, "geoms", [ring]), key=lambda g: g.length)
     slow = VehicleLimits(speed_mps=1.4)
-    return [Boat(k + 1, tuple(ring.interpolate(0.05 + 0.9 * k / max(n - 1, 1), normalized=True).coords[0]),
-                 slow if heterogeneous and k % 2 else VehicleLimits()) for k in range(n)]
+    return [
+        Boat(
+            k + 1,
+            tuple(ring.interpolate(0.05 + 0.9 * k / max(n - 1, 1), normalized=True).coords[0]),
+            slow if heterogeneous and k % 2 else VehicleLimits(),
+        )
+        for k in range(n)
+    ]
 
 
 def main() -> None:
-    print(f"{'area':<22}{'boats':>6}{'lines':>6}{'makespan s':>12}{'/ bound':>9}{'/ equal':>9}  method")
+    print(
+        f"{'area':<22}{'boats':>6}{'lines':>6}{'makespan s':>12}{'/ bound':>9}{'/ equal':>9}  method"
+    )
     worst_bound = 0.0
     worst_equal = 0.0
     failed = 0
@@ -71,9 +87,13 @@ def main() -> None:
             rb = plan.makespan_s / plan.lower_bound_s
             re = plan.makespan_s / plan.equal_split_s
             worst_bound, worst_equal = max(worst_bound, rb), max(worst_equal, re)
-            print(f"{name:<22}{label:>6}{len(lines):>6}{plan.makespan_s:>12.0f}{rb:>9.3f}{re:>9.3f}  {plan.method}")
-    print(f"worst: makespan / bound {worst_bound:.3f}, makespan / equal split {worst_equal:.3f} "
-          f"over the cases planned; {failed} case(s) failed to plan (* = every other boat at 1.4 m/s)")
+            print(
+                f"{name:<22}{label:>6}{len(lines):>6}{plan.makespan_s:>12.0f}{rb:>9.3f}{re:>9.3f}  {plan.method}"
+            )
+    print(
+        f"worst: makespan / bound {worst_bound:.3f}, makespan / equal split {worst_equal:.3f} "
+        f"over the cases planned; {failed} case(s) failed to plan (* = every other boat at 1.4 m/s)"
+    )
 
     big = box(0.0, 0.0, 2000.0, 1800.0)
     water = big.buffer(MARGIN + 20.0)
@@ -88,9 +108,11 @@ def main() -> None:
     for _ in range(reps):
         equal_split(lines, fleet, water)
     t_eq = (time.perf_counter() - t0) / reps
-    print(f"planning {len(lines)} lines for 8 boats (routes planned, 2 m sub-waypoints): balanced "
-          f"{t_bal:.2f} s, equal split {t_eq:.2f} s, ratio {t_bal / t_eq:.2f}; makespan "
-          f"{plan.makespan_s:.0f} s, / bound {plan.makespan_s / plan.lower_bound_s:.3f}")
+    print(
+        f"planning {len(lines)} lines for 8 boats (routes planned, 2 m sub-waypoints): balanced "
+        f"{t_bal:.2f} s, equal split {t_eq:.2f} s, ratio {t_bal / t_eq:.2f}; makespan "
+        f"{plan.makespan_s:.0f} s, / bound {plan.makespan_s / plan.lower_bound_s:.3f}"
+    )
 
 
 if __name__ == "__main__":

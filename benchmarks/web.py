@@ -52,9 +52,22 @@ def publisher(bus: FleetBus, vessels: int, rate_hz: float, stop: threading.Event
     k = 0
     while not stop.is_set():
         for vid in range(1, vessels + 1):
-            bus.put_state(vid, {"vessel": vid, "t_s": k * period, "x_m": float(k), "y_m": float(vid),
-                                "speed_mps": 1.5, "heading_rad": 0.3, "sigma_x_m": 0.1, "sigma_y_m": 0.1,
-                                "sigma_pos_m": 0.1, "mode": "AUTO", "put_ns": time.time_ns()})
+            bus.put_state(
+                vid,
+                {
+                    "vessel": vid,
+                    "t_s": k * period,
+                    "x_m": float(k),
+                    "y_m": float(vid),
+                    "speed_mps": 1.5,
+                    "heading_rad": 0.3,
+                    "sigma_x_m": 0.1,
+                    "sigma_y_m": 0.1,
+                    "sigma_pos_m": 0.1,
+                    "mode": "AUTO",
+                    "put_ns": time.time_ns(),
+                },
+            )
         k += 1
         next_t += period
         time.sleep(max(0.0, next_t - time.monotonic()))
@@ -70,13 +83,18 @@ def stalled_socket(port: int, token: str) -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     s.connect(("127.0.0.1", port))
-    s.sendall(b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-              b"Authorization: Bearer %s\r\n"
-              b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n" % (port, token.encode()))
+    s.sendall(
+        b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+        b"Authorization: Bearer %s\r\n"
+        b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+        % (port, token.encode())
+    )
     return s
 
 
-async def web_client(port: int, token: str, lat: list, counts: list, i: int, stop: asyncio.Event) -> None:
+async def web_client(
+    port: int, token: str, lat: list, counts: list, i: int, stop: asyncio.Event
+) -> None:
     # Each client logs in as a browser does (the token URL, then its own session cookie).
     async with aiohttp.ClientSession(cookie_jar=aiohttp.CookieJar(unsafe=True)) as http:
         await http.get(f"http://127.0.0.1:{port}/?token={token}")
@@ -99,7 +117,9 @@ async def _receive(ws, lat: list, counts: list, i: int, stop: asyncio.Event) -> 
                 counts[i] += 1
 
 
-async def phase(port: int, token: str, session, clients: int, seconds: float, slow: bool, pid: int) -> dict:
+async def phase(
+    port: int, token: str, session, clients: int, seconds: float, slow: bool, pid: int
+) -> dict:
     lat_web: list[int] = []
     lat_peer: list[int] = []
     counts = [0] * clients
@@ -113,8 +133,10 @@ async def phase(port: int, token: str, session, clients: int, seconds: float, sl
     stop = asyncio.Event()
     gate: list[int] = []  # web latencies before the window are dropped
     auth = {"Authorization": f"Bearer {token}"}
-    tasks = [asyncio.ensure_future(web_client(port, token, gate, counts, i, stop))
-             for i in range(clients)]
+    tasks = [
+        asyncio.ensure_future(web_client(port, token, gate, counts, i, stop))
+        for i in range(clients)
+    ]
     stalled = stalled_socket(port, token) if slow else None
     await asyncio.sleep(2.0)  # connected, snapshots taken
     # The stalled socket first fills its kernel buffers (up to tcp_wmem's 4 MiB, some 30 s of
@@ -142,39 +164,83 @@ async def phase(port: int, token: str, session, clients: int, seconds: float, sl
     if stalled is not None:
         stalled.close()
     web, peer = np.array(lat_web) / 1e6, np.array(lat_peer) / 1e6
-    return {"web_p50_ms": float(np.percentile(web, 50)), "web_p99_ms": float(np.percentile(web, 99)),
-            "peer_p50_ms": float(np.percentile(peer, 50)), "peer_p99_ms": float(np.percentile(peer, 99)),
-            "per_client_vs_peer": min(counts) / max(1, len(peer)), "cpu_core": cpu,
-            "pending": stats.get("max_pending", 0), "stalled": stats.get("stalled", 0), "waited_s": waited}
+    return {
+        "web_p50_ms": float(np.percentile(web, 50)),
+        "web_p99_ms": float(np.percentile(web, 99)),
+        "peer_p50_ms": float(np.percentile(peer, 50)),
+        "peer_p99_ms": float(np.percentile(peer, 99)),
+        "per_client_vs_peer": min(counts) / max(1, len(peer)),
+        "cpu_core": cpu,
+        "pending": stats.get("max_pending", 0),
+        "stalled": stats.get("stalled", 0),
+        "waited_s": waited,
+    }
 
 
 def run(args) -> None:
     zport = free_tcp_port()
     bus = FleetBus(BusConfig(fleet=FLEET, listen=(f"tcp/127.0.0.1:{zport}",))).open()
     stop = threading.Event()
-    pub = threading.Thread(target=publisher, args=(bus, args.vessels, args.rate_hz, stop), daemon=True)
+    pub = threading.Thread(
+        target=publisher, args=(bus, args.vessels, args.rate_hz, stop), daemon=True
+    )
     pub.start()
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    print(f"{args.vessels} vessels x {args.rate_hz:g} Hz = {args.vessels * args.rate_hz:.0f} states/s; "
-          f"{args.clients} web clients; {args.seconds:g} s a phase; peer: a Zenoh subscriber on the router")
-    print(f"{'max-rate':>8} {'phase':>5} {'web p50':>8} {'web p99':>8} {'peer p99':>8} {'added p99':>9} "
-          f"{'ratio':>6} {'recv/peer':>9} {'cpu':>5} {'max pending':>11} {'stalled':>7}")
+    print(
+        f"{args.vessels} vessels x {args.rate_hz:g} Hz = {args.vessels * args.rate_hz:.0f} states/s; "
+        f"{args.clients} web clients; {args.seconds:g} s a phase; peer: a Zenoh subscriber on the router"
+    )
+    print(
+        f"{'max-rate':>8} {'phase':>5} {'web p50':>8} {'web p99':>8} {'peer p99':>8} {'added p99':>9} "
+        f"{'ratio':>6} {'recv/peer':>9} {'cpu':>5} {'max pending':>11} {'stalled':>7}"
+    )
     try:
         for rate in args.max_rate:
             port = free_tcp_port()
-            proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "web", "--connect", f"tcp/127.0.0.1:{zport}",
-                                     "--fleet", FLEET, "--listen", f"127.0.0.1:{port}", "--max-rate", str(rate)],
-                                    cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "gcs.cli",
+                    "web",
+                    "--connect",
+                    f"tcp/127.0.0.1:{zport}",
+                    "--fleet",
+                    FLEET,
+                    "--listen",
+                    f"127.0.0.1:{port}",
+                    "--max-rate",
+                    str(rate),
+                ],
+                cwd=REPO,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
             try:
                 line = proc.stdout.readline()
                 found = re.search(r"at http://\S+\?token=(\S+)", line)
                 assert found, line
                 for slow in (False, True):
-                    r = asyncio.run(phase(port, found.group(1), bus.session, args.clients, args.seconds, slow, proc.pid))
-                    print(f"{rate:>8g} {'slow' if slow else 'fast':>5} {r['web_p50_ms']:>6.1f}ms {r['web_p99_ms']:>6.1f}ms "
-                          f"{r['peer_p99_ms']:>6.1f}ms {r['web_p99_ms'] - r['peer_p99_ms']:>7.1f}ms "
-                          f"{r['web_p99_ms'] / max(r['peer_p99_ms'], 1e-3):>6.1f} {r['per_client_vs_peer']:>9.2f} "
-                          f"{100 * r['cpu_core']:>4.0f}% {r['pending']:>11d} {r['stalled']:>7d}", flush=True)
+                    r = asyncio.run(
+                        phase(
+                            port,
+                            found.group(1),
+                            bus.session,
+                            args.clients,
+                            args.seconds,
+                            slow,
+                            proc.pid,
+                        )
+                    )
+                    print(
+                        f"{rate:>8g} {'slow' if slow else 'fast':>5} {r['web_p50_ms']:>6.1f}ms {r['web_p99_ms']:>6.1f}ms "
+                        f"{r['peer_p99_ms']:>6.1f}ms {r['web_p99_ms'] - r['peer_p99_ms']:>7.1f}ms "
+                        f"{r['web_p99_ms'] / max(r['peer_p99_ms'], 1e-3):>6.1f} {r['per_client_vs_peer']:>9.2f} "
+                        f"{100 * r['cpu_core']:>4.0f}% {r['pending']:>11d} {r['stalled']:>7d}",
+                        flush=True,
+                    )
             finally:
                 proc.terminate()
                 proc.wait(timeout=15)

@@ -57,7 +57,9 @@ def pymavlink_dialects() -> Path:
     """The ``dialects`` folder of the pymavlink this interpreter imports (not imported here)."""
     spec = importlib.util.find_spec("pymavlink")
     if spec is None or not spec.submodule_search_locations:
-        raise DialectInstallError("pymavlink is not installed for this Python: nothing to install into")
+        raise DialectInstallError(
+            "pymavlink is not installed for this Python: nothing to install into"
+        )
     return Path(next(iter(spec.submodule_search_locations))) / "dialects"
 
 
@@ -85,7 +87,9 @@ def _folder(target: str | Path | None) -> Path:
     folder = Path(target) if target is not None else pymavlink_dialects()
     missing = [v for v in VERSIONS if not (folder / v).is_dir()]
     if missing:
-        raise DialectInstallError(f"{folder}: not a pymavlink dialects folder (no {', '.join(missing)} in it)")
+        raise DialectInstallError(
+            f"{folder}: not a pymavlink dialects folder (no {', '.join(missing)} in it)"
+        )
     return folder
 
 
@@ -99,8 +103,14 @@ def _manifest(folder: Path) -> dict[str, str]:
     except (OSError, ValueError) as exc:
         raise DialectInstallError(f"{path}: unreadable install record ({exc})") from None
     files = record.get("files") if isinstance(record, dict) else None
-    if not isinstance(files, dict) or record.get("kind") != _KIND or not all(
-            isinstance(k, str) and _RECORDED.fullmatch(k) and isinstance(v, str) for k, v in files.items()):
+    if (
+        not isinstance(files, dict)
+        or record.get("kind") != _KIND
+        or not all(
+            isinstance(k, str) and _RECORDED.fullmatch(k) and isinstance(v, str)
+            for k, v in files.items()
+        )
+    ):
         raise DialectInstallError(f"{path}: not an install record of {_KIND!r}")
     return files
 
@@ -113,8 +123,11 @@ def _write(path: Path, data: bytes) -> None:
 
 def _save_manifest(folder: Path, files: dict[str, str]) -> None:
     if files:
-        _write(folder / MANIFEST, json.dumps({"kind": _KIND, "files": dict(sorted(files.items()))},
-                                             indent=1).encode() + b"\n")
+        _write(
+            folder / MANIFEST,
+            json.dumps({"kind": _KIND, "files": dict(sorted(files.items()))}, indent=1).encode()
+            + b"\n",
+        )
     else:
         (folder / MANIFEST).unlink(missing_ok=True)
 
@@ -139,10 +152,14 @@ def install(target: str | Path | None = None) -> list[Change]:
             elif recorded.get(rel) == _sha(have):
                 plan.append((rel, data))  # our own earlier copy: an upgrade
             elif name in includes:
-                changes.append(Change(path, "kept", "pymavlink's own, not ours (our module does not need it)"))
+                changes.append(
+                    Change(path, "kept", "pymavlink's own, not ours (our module does not need it)")
+                )
             else:
-                raise DialectInstallError(f"{path}: a file this command did not write is in the way; "
-                                          "nothing was installed (move it aside, then install again)")
+                raise DialectInstallError(
+                    f"{path}: a file this command did not write is in the way; "
+                    "nothing was installed (move it aside, then install again)"
+                )
     try:
         for rel, data in plan:
             _write(folder / rel, data)
@@ -178,4 +195,12 @@ def uninstall(target: str | Path | None = None) -> list[Change]:
     return changes
 
 
-__all__ = ["Change", "DialectInstallError", "MANIFEST", "VERSIONS", "install", "pymavlink_dialects", "uninstall"]
+__all__ = [
+    "MANIFEST",
+    "VERSIONS",
+    "Change",
+    "DialectInstallError",
+    "install",
+    "pymavlink_dialects",
+    "uninstall",
+]

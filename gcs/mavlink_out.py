@@ -25,8 +25,12 @@ from dataclasses import dataclass
 from dialect.stream import Frame, FrameParser
 
 MAX_PEERS = 16  # ground stations on one MAVLink-out endpoint at most
-MAX_PER_HOST = 4  # ports of one host among them (signed peers aside): one host cannot fill the table
-MAX_UNSIGNED = 8  # with signing: unsigned (read-only) peers at most, so signed ones always have room
+MAX_PER_HOST = (
+    4  # ports of one host among them (signed peers aside): one host cannot fill the table
+)
+MAX_UNSIGNED = (
+    8  # with signing: unsigned (read-only) peers at most, so signed ones always have room
+)
 SILENCE_S = 5.0  # a peer's five missed 1 Hz heartbeats: it is forgotten
 ACTIVE_S = 1.5  # a peer heard within this is never evicted for a newcomer (one heartbeat period and a half)
 
@@ -67,8 +71,12 @@ PeerEvent = PeerAdmitted | PeerRefused | PeerEvicted | PeerForgotten
 @dataclass
 class PeerStats:
     admitted: int = 0
-    refused: int = 0  # every refusal; the reasons below are parts of it (the rest: no valid frame, or full)
-    refused_unsigned: int = 0  # signing endpoint: no authenticated frame, and no room (or none) for readers
+    refused: int = (
+        0  # every refusal; the reasons below are parts of it (the rest: no valid frame, or full)
+    )
+    refused_unsigned: int = (
+        0  # signing endpoint: no authenticated frame, and no room (or none) for readers
+    )
     refused_host: int = 0  # the host already holds max_per_host active peers
     evicted: int = 0
     forgotten: int = 0
@@ -95,8 +103,15 @@ class PeerTable:
         at most ``max_unsigned`` unsigned (read-only) peers are held; 0: none.
     """
 
-    def __init__(self, max_peers: int = MAX_PEERS, silence_s: float = SILENCE_S, active_s: float = ACTIVE_S,
-                 max_per_host: int = MAX_PER_HOST, signed: bool = False, max_unsigned: int = MAX_UNSIGNED) -> None:
+    def __init__(
+        self,
+        max_peers: int = MAX_PEERS,
+        silence_s: float = SILENCE_S,
+        active_s: float = ACTIVE_S,
+        max_per_host: int = MAX_PER_HOST,
+        signed: bool = False,
+        max_unsigned: int = MAX_UNSIGNED,
+    ) -> None:
         if max_peers < 1:
             raise ValueError(f"max_peers = {max_peers!r}: need at least 1")
         if max_per_host < 1:
@@ -110,7 +125,9 @@ class PeerTable:
         self.signed = signed
         self.max_unsigned = min(max_unsigned, max_peers) if signed else max_peers
         self._last: dict[Peer, float] = {}  # peer -> time of its last valid frame (s)
-        self._trusted: set[Peer] = set()  # signing endpoint: the peers admitted by an authenticated frame
+        self._trusted: set[Peer] = (
+            set()
+        )  # signing endpoint: the peers admitted by an authenticated frame
         self._parser = FrameParser(datagram=True)  # datagram mode keeps nothing between datagrams
         self.stats = PeerStats()
 
@@ -127,7 +144,11 @@ class PeerTable:
 
     def receive(self, peer: Peer, data: bytes, now_s: float) -> list[PeerEvent]:
         """A datagram from ``peer`` at ``now_s``, judged by its checksums alone (an endpoint without signing)."""
-        return self.offer(peer, False if any(isinstance(e, Frame) for e in self._parser.feed(data)) else None, now_s)
+        return self.offer(
+            peer,
+            False if any(isinstance(e, Frame) for e in self._parser.feed(data)) else None,
+            now_s,
+        )
 
     def offer(self, peer: Peer, authenticated: bool | None, now_s: float) -> list[PeerEvent]:
         """A datagram from ``peer`` at ``now_s`` that held an authenticated frame (True), only
@@ -140,7 +161,9 @@ class PeerTable:
         if peer in self._last:
             self._last[peer] = now_s
             if trusted:
-                self._trusted.add(peer)  # a reader that signs now is a client: out of the readers' share
+                self._trusted.add(
+                    peer
+                )  # a reader that signs now is a client: out of the readers' share
             return []
         if trusted:
             return self._admit_trusted(peer, now_s)
@@ -152,8 +175,11 @@ class PeerTable:
         if len(host) >= self.max_per_host and not self._make_room(host, now_s, events):
             self.stats.refused_host += 1
             return self._refuse(peer, f"{self.max_per_host} active peers of host {peer[0]}")
-        if self.signed and len(self._unsigned()) >= self.max_unsigned and not self._make_room(
-                self._unsigned(), now_s, events):
+        if (
+            self.signed
+            and len(self._unsigned()) >= self.max_unsigned
+            and not self._make_room(self._unsigned(), now_s, events)
+        ):
             self.stats.refused_unsigned += 1
             return self._refuse(peer, f"{self.max_unsigned} active unsigned peers")
         if len(self._last) >= self.max_peers:
@@ -203,7 +229,11 @@ class PeerTable:
 
     def expire(self, now_s: float) -> list[PeerForgotten]:
         """Forget the peers silent for ``silence_s``; call before sending."""
-        gone = [PeerForgotten(p, now_s - t) for p, t in self._last.items() if now_s - t >= self.silence_s]
+        gone = [
+            PeerForgotten(p, now_s - t)
+            for p, t in self._last.items()
+            if now_s - t >= self.silence_s
+        ]
         for ev in gone:
             del self._last[ev.peer]
             self._trusted.discard(ev.peer)

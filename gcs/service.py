@@ -30,14 +30,14 @@ from planner.files import TRUSTED, FileAccess
 
 from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
-from .errors import CommandFailed, NotOwner, StoreError
-from .files import OperatorFiles, allowed_folders
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .core.downlink import plan_summary
+from .errors import CommandFailed, NotOwner, StoreError
+from .files import OperatorFiles, allowed_folders
+from .link.transports import Link, UdpLink, is_datagram, open_link
 from .linkplan import price_batches
 from .lograte import RateLimitedLog
 from .tlog import TlogWriter
-from .link.transports import Link, UdpLink, is_datagram, open_link
 from .vessel_id import split, vessel_id
 
 log = logging.getLogger("oceano.gcs")
@@ -89,18 +89,29 @@ def core_config(cfg: GcsConfig) -> CoreConfig:
 class GcsService:
     """Run with ``await service.run(stop_event)``; ``bus`` is a :class:`gcs.bus.FleetBus` or None."""
 
-    def __init__(self, config: GcsConfig, bus: Any = None, clock: Callable[[], float] = time.monotonic,
-                 wall: Callable[[], float] = time.time, time_scale: float = 1.0,
-                 summary_period_s: float = SUMMARY_PERIOD_S, mesh: Any = None) -> None:
+    def __init__(
+        self,
+        config: GcsConfig,
+        bus: Any = None,
+        clock: Callable[[], float] = time.monotonic,
+        wall: Callable[[], float] = time.time,
+        time_scale: float = 1.0,
+        summary_period_s: float = SUMMARY_PERIOD_S,
+        mesh: Any = None,
+    ) -> None:
         self.config = config
         #: This GCS's role among others on the mesh (a :class:`gcs.mesh_role.MeshShell`), or None.
         self.mesh = mesh
-        self.time_scale = time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
+        self.time_scale = (
+            time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
+        )
         from .keyfiles import load_key_set
 
         ks = load_key_set(config.signing_key, config.signing_key_dir)  # FILE.prev too, mid-rotation
         # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
-        self.core = GcsCore(core_config(config), signing_key=ks.fleet, vessel_keys=ks.vessels, wall=wall)
+        self.core = GcsCore(
+            core_config(config), signing_key=ks.fleet, vessel_keys=ks.vessels, wall=wall
+        )
         self.core.rekey(ks.fleet, ks.vessels, ks.previous_fleet, ks.previous_vessels)
         from .proxy.keys import proxy_signings
 
@@ -116,16 +127,24 @@ class GcsService:
         # Opened before anything runs: a tlog or state DB that cannot be used is a GcsError now
         # (TlogOpenError, StoreError), not a surprise once boats are driven.
         tc = config.tlog_config
-        self._tlog = TlogWriter(tc.path, rotate_bytes=tc.rotate_bytes, rotate_s=tc.rotate_s, wall=wall) if tc else None
+        self._tlog = (
+            TlogWriter(tc.path, rotate_bytes=tc.rotate_bytes, rotate_s=tc.rotate_s, wall=wall)
+            if tc
+            else None
+        )
         self._states_out = open(config.states_out, "a", buffering=1) if config.states_out else None
         self._store = None
         if config.state_db:
             from .store import Store
 
             self._store = Store(config.state_db, fresh=config.fresh_state)
-        self._store_stats = self._store.stats if self._store is not None else None  # outlives close()
+        self._store_stats = (
+            self._store.stats if self._store is not None else None
+        )  # outlives close()
         self._store_retry_at = 0.0
-        self._store_said = RateLimitedLog(log, clock=clock)  # a full disk: once a minute, with a count
+        self._store_said = RateLimitedLog(
+            log, clock=clock
+        )  # a full disk: once a minute, with a count
         self._last_store = 0.0
         self._last_estimates = 0.0
         self._proxies: list = []  # the MAVLink vehicle proxy's endpoints (gcs.proxy.ProxyEndpoint)
@@ -141,20 +160,32 @@ class GcsService:
         self.ready = asyncio.Event()
         self.standard_links: dict[str, Any] = {}
         self._standard_tasks: list[asyncio.Task] = []
-        self._standard_ops: dict[int, dict[int, asyncio.Queue]] = {}  # network -> system id -> operations
-        paths = config.paths  # operators' names: inside these folders, read off the loop (gcs.files)
-        own = [m.file for m in config.missions] + ([config.survey.area] if config.survey.area else [])
-        self.core.files = FileAccess(allowed_folders(paths.missions, [f for f in own if Path(f).is_file()]),
-                                     paths.max_file_bytes)
+        self._standard_ops: dict[
+            int, dict[int, asyncio.Queue]
+        ] = {}  # network -> system id -> operations
+        paths = (
+            config.paths
+        )  # operators' names: inside these folders, read off the loop (gcs.files)
+        own = [m.file for m in config.missions] + (
+            [config.survey.area] if config.survey.area else []
+        )
+        self.core.files = FileAccess(
+            allowed_folders(paths.missions, [f for f in own if Path(f).is_file()]),
+            paths.max_file_bytes,
+        )
         self.files = OperatorFiles(self.core.files, self.core.config.origin, paths.read_timeout_s)
         from .survey.shell import SurveyShell
 
-        self.survey = SurveyShell(self.core, config.survey, self._store, bus, self._execute, self._fault)
+        self.survey = SurveyShell(
+            self.core, config.survey, self._store, bus, self._execute, self._fault
+        )
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
         if self.mesh is not None:
-            for note in self.mesh.open():  # a network another GCS owns: NetworkClaimed, before any link opens
+            for note in (
+                self.mesh.open()
+            ):  # a network another GCS owns: NetworkClaimed, before any link opens
                 words.warning("%s", note)
         if self._store is not None:
             records = self._store.load()
@@ -170,10 +201,16 @@ class GcsService:
             if lc.kind == "standard":
                 self._open_standard(name, lc.url, lc.network)
                 continue
-            link = await open_link(lc.url, lambda data, addr, name=name: self._on_data(name, data, addr))
+            link = await open_link(
+                lc.url, lambda data, addr, name=name: self._on_data(name, data, addr)
+            )
             self.links[name] = link
-            self.core.add_link(name, datagram=is_datagram(link), network=lc.network,
-                               accept_unsigned=lc.accept_unsigned)
+            self.core.add_link(
+                name,
+                datagram=is_datagram(link),
+                network=lc.network,
+                accept_unsigned=lc.accept_unsigned,
+            )
             log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
         for out, signing in zip(self.config.mavlink_outs, self._proxy_signings):
             from .proxy import CoreFleet, ProxyCore
@@ -181,15 +218,23 @@ class GcsService:
 
             fleet = CoreFleet(self.core, self._execute, network=out.network)
             # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
-            self._proxies.append(await ProxyEndpoint(out.url, ProxyCore(fleet, signing=signing), self.clock,
-                                                     peer_clock=lambda: self.clock() / self.time_scale).open())
+            self._proxies.append(
+                await ProxyEndpoint(
+                    out.url,
+                    ProxyCore(fleet, signing=signing),
+                    self.clock,
+                    peer_clock=lambda: self.clock() / self.time_scale,
+                ).open()
+            )
             log.info("MAVLink out (vehicle proxy): %s, network %d", out.url, out.network)
         if self.bus is not None:
             from .bus import asyncio_handler
 
             # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
-            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command_async),
-                                    gcs_name=self.mesh.name if self.mesh is not None else None)
+            self.bus.serve_commands(
+                asyncio_handler(asyncio.get_running_loop(), self.command_async),
+                gcs_name=self.mesh.name if self.mesh is not None else None,
+            )
 
     def _open_standard(self, name: str, url: str, network: int) -> None:
         from .standard import StandardLink, VesselIO, transfer_timeout_s
@@ -197,16 +242,20 @@ class GcsService:
         def vid(sysid: int) -> int:
             return vessel_id(network, sysid)
 
-        io = VesselIO(samples=lambda sysid, samples, hb: self._on_standard(name, network, sysid, samples, hb),
-                      mission=lambda sysid: self._standard_mission(vid(sysid)),
-                      progress=lambda sysid: self.core.mark_dirty([vid(sysid)]),
-                      notice=lambda level, text, sysid: self._execute([Notice(level, text, vid(sysid))]),
-                      clock=self.clock, origin=self.config.origin.geo, rates_hz=self.core.standard_rates_hz,
-                      # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
-                      bytes_per_s=self.config.radio.baud / 10 * self.time_scale,
-                      timeout_s=transfer_timeout_s(self.time_scale),
-                      ops=self._standard_ops.setdefault(network, {}),
-                      raw_fix=lambda sysid, t_s, x_m, y_m: self._on_raw_fix(vid(sysid), t_s, x_m, y_m))
+        io = VesselIO(
+            samples=lambda sysid, samples, hb: self._on_standard(name, network, sysid, samples, hb),
+            mission=lambda sysid: self._standard_mission(vid(sysid)),
+            progress=lambda sysid: self.core.mark_dirty([vid(sysid)]),
+            notice=lambda level, text, sysid: self._execute([Notice(level, text, vid(sysid))]),
+            clock=self.clock,
+            origin=self.config.origin.geo,
+            rates_hz=self.core.standard_rates_hz,
+            # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
+            bytes_per_s=self.config.radio.baud / 10 * self.time_scale,
+            timeout_s=transfer_timeout_s(self.time_scale),
+            ops=self._standard_ops.setdefault(network, {}),
+            raw_fix=lambda sysid, t_s, x_m, y_m: self._on_raw_fix(vid(sysid), t_s, x_m, y_m),
+        )
         link = StandardLink(name, url, io)
         self.standard_links[name] = link
         self._standard_tasks.append(asyncio.ensure_future(link.run()))
@@ -215,27 +264,56 @@ class GcsService:
     def _on_raw_fix(self, vid: int, t_s: float, x_m: float, y_m: float) -> None:
         """A stock boat's receiver fix (GPS_RAW_INT): recorded for the fused-vs-raw check only."""
         if self._states_out is not None:
-            self._states_out.write(json.dumps({"schema": SCHEMA_GNSS, "vessel": vid, "sysid": split(vid)[1],
-                                               "t_s": round(t_s, 3),
-                                               "x_m": round(x_m, 3), "y_m": round(y_m, 3)},
-                                              separators=(",", ":")) + "\n")
+            self._states_out.write(
+                json.dumps(
+                    {
+                        "schema": SCHEMA_GNSS,
+                        "vessel": vid,
+                        "sysid": split(vid)[1],
+                        "t_s": round(t_s, 3),
+                        "x_m": round(x_m, 3),
+                        "y_m": round(y_m, 3),
+                    },
+                    separators=(",", ":"),
+                )
+                + "\n"
+            )
 
     def _standard_mission(self, vid: int):
         return self.core.stock_mission(vid)
 
-    def _on_standard(self, link: str, network: int, sysid: int, samples: list, heartbeat: dict) -> None:
+    def _on_standard(
+        self, link: str, network: int, sysid: int, samples: list, heartbeat: dict
+    ) -> None:
         try:
-            actions = self.core.ingest_samples(sysid, samples, self.clock(), link=f"{link}:mavsdk",
-                                               heartbeat=heartbeat, network=network)
+            actions = self.core.ingest_samples(
+                sysid,
+                samples,
+                self.clock(),
+                link=f"{link}:mavsdk",
+                heartbeat=heartbeat,
+                network=network,
+            )
         except Exception as exc:
             self._fault("standard_samples", exc)
             return
         if samples and self._states_out is not None:
             for smp in samples:
-                self._states_out.write(json.dumps(
-                    {"schema": SCHEMA_SAMPLE, "vessel": vessel_id(network, sysid), "sysid": sysid, "t_s": smp.t_s,
-                     "x_m": smp.x_m, "y_m": smp.y_m,
-                     "valid": int(smp.valid)}, separators=(",", ":")) + "\n")
+                self._states_out.write(
+                    json.dumps(
+                        {
+                            "schema": SCHEMA_SAMPLE,
+                            "vessel": vessel_id(network, sysid),
+                            "sysid": sysid,
+                            "t_s": smp.t_s,
+                            "x_m": smp.x_m,
+                            "y_m": smp.y_m,
+                            "valid": int(smp.valid),
+                        },
+                        separators=(",", ":"),
+                    )
+                    + "\n"
+                )
         self._execute(actions)
         if not self._flush_scheduled and self._loop is not None:
             self._flush_scheduled = True
@@ -257,11 +335,15 @@ class GcsService:
             return
         if self._tlog is not None and frames:
             t = self.wall()
-            for f in frames:  # logged before they are processed; a failing write is counted, never raised
+            for f in (
+                frames
+            ):  # logged before they are processed; a failing write is counted, never raised
                 self._tlog.write(t, f.raw)
         try:
             actions = self.core.handle(name, addr, frames, now_s)
-        except Exception as exc:  # the service keeps running; the tlog holds the input for a post-mortem
+        except (
+            Exception
+        ) as exc:  # the service keeps running; the tlog holds the input for a post-mortem
             self._fault("handle", exc)
             return
         self._execute(actions)
@@ -369,9 +451,17 @@ class GcsService:
             if m.vid == vid:
                 self._assigned.add(vid)
                 try:
-                    _, actions = self.core.command({"verb": "assign", "vessel": vid, "mission": m.file,
-                                                    "offset_m": list(m.offset_m), "start": m.start}, self.clock(),
-                                                   files=TRUSTED)  # the config's own: trusted
+                    _, actions = self.core.command(
+                        {
+                            "verb": "assign",
+                            "vessel": vid,
+                            "mission": m.file,
+                            "offset_m": list(m.offset_m),
+                            "start": m.start,
+                        },
+                        self.clock(),
+                        files=TRUSTED,
+                    )  # the config's own: trusted
                 except CommandError as exc:
                     log.error("configured mission for vessel %d: %s", vid, exc)
                     return
@@ -408,8 +498,10 @@ class GcsService:
         except Exception as exc:  # a bug: the operator gets a typed error, the service goes on
             self.stats.command_errors += 1
             self._fault("command", exc)
-            raise CommandFailed(f"command {request.get('verb') if isinstance(request, dict) else request!r} "
-                                f"failed inside the GCS: {type(exc).__name__}: {exc}") from exc
+            raise CommandFailed(
+                f"command {request.get('verb') if isinstance(request, dict) else request!r} "
+                f"failed inside the GCS: {type(exc).__name__}: {exc}"
+            ) from exc
         self._execute(actions)
         if result.get("stats") is not None and isinstance(result.get("vessels"), list):
             result["service"] = self.service_status()  # a status: the service's counters too
@@ -421,10 +513,15 @@ class GcsService:
 
     def service_status(self) -> dict:
         """The service's own counters (published, faults, tlog, store, MAVLink out, bus)."""
-        out: dict = {"datagrams": self.stats.datagrams, "published": dict(self.stats.published),
-                     "commands": self.stats.commands, "command_errors": self.stats.command_errors,
-                     "publish_errors": self.stats.publish_errors, "faults": dict(self.stats.faults),
-                     "files": dict(self.files.stats)}
+        out: dict = {
+            "datagrams": self.stats.datagrams,
+            "published": dict(self.stats.published),
+            "commands": self.stats.commands,
+            "command_errors": self.stats.command_errors,
+            "publish_errors": self.stats.publish_errors,
+            "faults": dict(self.stats.faults),
+            "files": dict(self.files.stats),
+        }
         out.update(self.output_status())
         if self._proxies:
             out["mavlink_out"] = [p.status() for p in self._proxies]
@@ -447,36 +544,56 @@ class GcsService:
             parts.append(f"Zenoh {z.mode} of {', '.join(z.connect)}, fleet {self.config.fleet}")
         else:
             parts.append(f"Zenoh {z.mode} on {', '.join(z.listen)}, fleet {self.config.fleet}")
-        outs = [o.url + (f" (network {o.network})" if o.network else "") for o in self.config.mavlink_outs]
+        outs = [
+            o.url + (f" (network {o.network})" if o.network else "")
+            for o in self.config.mavlink_outs
+        ]
         parts.append(f"MAVLink out {', '.join(outs)}" if outs else "no MAVLink out")
         if self.mesh is not None:
             r = self.mesh.role
             nets = ", ".join(map(str, sorted(r.networks)))
-            parts.append(f"GCS {r.name!r} standing by for {r.standby_for!r} (network {nets}, listening only)"
-                         if r.standby else f"GCS {r.name!r} owning network {nets} (term {r.term})")
+            parts.append(
+                f"GCS {r.name!r} standing by for {r.standby_for!r} (network {nets}, listening only)"
+                if r.standby
+                else f"GCS {r.name!r} owning network {nets} (term {r.term})"
+            )
         return "GCS up: " + "; ".join(parts)
 
     def _finished_paths(self) -> set[tuple[int, int]]:
-        return {(v.vid, v.path.path_id) for v in self.core.vessels.values()
-                if v.path is not None and v.path.finished}
+        return {
+            (v.vid, v.path.path_id)
+            for v in self.core.vessels.values()
+            if v.path is not None and v.path.finished
+        }
 
     def _say(self, now_s: float) -> None:
         """Say once that a mission finished, and the fleet summary every summary period."""
         if now_s >= self._next_finished_check:
             self._next_finished_check = now_s + FINISHED_CHECK_S
             finished = self._finished_paths()
-            self._finished_said &= finished  # the paths vessels hold now: bounded by the fleet, not the season
+            self._finished_said &= (
+                finished  # the paths vessels hold now: bounded by the fleet, not the season
+            )
             for key in sorted(finished - self._finished_said):
                 self._finished_said.add(key)
                 v = self.core.vessels[key[0]]
-                words.info("%s finished its mission (path %d, %d sub-waypoints)", v.name, key[1], v.path.total)
+                words.info(
+                    "%s finished its mission (path %d, %d sub-waypoints)",
+                    v.name,
+                    key[1],
+                    v.path.total,
+                )
         if now_s - self._summary.t_s >= self._summary_period_s:
             tally = self._tally(now_s)
             words.info("%s", self.describe_summary(self._summary, tally))
             self._summary = tally
 
     def _tally(self, now_s: float) -> _Tally:
-        acked = sum(v.path.counters()["windows_acked"] for v in self.core.vessels.values() if v.path is not None)
+        acked = sum(
+            v.path.counters()["windows_acked"]
+            for v in self.core.vessels.values()
+            if v.path is not None
+        )
         return _Tally(now_s, self.core.stats["samples"], sum(self.core.refused.values()), acked)
 
     def describe_summary(self, before: _Tally, now: _Tally) -> str:
@@ -484,10 +601,12 @@ class GcsService:
         lost = sum(self.core.is_lost(vid) for vid in self.core.vessels)
         heard = len(self.core.vessels) - lost
         span_s = max(now.t_s - before.t_s, 1e-9)
-        line = (f"fleet: {heard} vessel{'' if heard == 1 else 's'} heard, {lost} lost; "
-                f"{(now.samples - before.samples) / span_s:.1f} samples/s, "
-                f"{now.refused - before.refused} frames refused, "
-                f"{max(now.acked - before.acked, 0)} uplink windows acked in the last {span_s:.0f} s")
+        line = (
+            f"fleet: {heard} vessel{'' if heard == 1 else 's'} heard, {lost} lost; "
+            f"{(now.samples - before.samples) / span_s:.1f} samples/s, "
+            f"{now.refused - before.refused} frames refused, "
+            f"{max(now.acked - before.acked, 0)} uplink windows acked in the last {span_s:.0f} s"
+        )
         faults = sum(self.stats.faults.values())
         if faults:
             line += f"; {faults} fault{'' if faults == 1 else 's'} so far (oceano command status)"
@@ -517,19 +636,24 @@ class GcsService:
             while not stop.is_set():
                 now = self.clock()
                 # One bad input or one bug never stops the loop: each step is survived and counted.
-                for where, step in (("tick", lambda: self._execute(self.core.tick(now))),
-                                    ("mavlink_out", lambda: self._mavlink_out(now)),
-                                    ("persist", lambda: self._persist(now)),
-                                    ("survey", lambda: None if self._standing_by else self.survey.tick(now)),  # the owner shares
-                                    ("words", lambda: self._say(now)),
-                                    ("mesh", lambda: self._mesh_step(now))):
+                for where, step in (
+                    ("tick", lambda: self._execute(self.core.tick(now))),
+                    ("mavlink_out", lambda: self._mavlink_out(now)),
+                    ("persist", lambda: self._persist(now)),
+                    (
+                        "survey",
+                        lambda: None if self._standing_by else self.survey.tick(now),
+                    ),  # the owner shares
+                    ("words", lambda: self._say(now)),
+                    ("mesh", lambda: self._mesh_step(now)),
+                ):
                     try:
                         step()
                     except Exception as exc:
                         self._fault(where, exc)
                 try:
                     await asyncio.wait_for(stop.wait(), TICK_S)
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     pass
         finally:
             self.close()
@@ -556,8 +680,11 @@ class GcsService:
         from .mesh_role import ClaimConflict, Fenced, TookOver
 
         role = self.mesh.role
-        if role.took_over_wall_s is not None and role.first_beacon_wall_s is None \
-                and self.core.stats["beacons"] > role.beacons_at_takeover:
+        if (
+            role.took_over_wall_s is not None
+            and role.first_beacon_wall_s is None
+            and self.core.stats["beacons"] > role.beacons_at_takeover
+        ):
             role.first_beacon_wall_s = self.wall()  # the takeover is on the air
 
         for payload in self.mesh.adopted_paths():
@@ -568,22 +695,41 @@ class GcsService:
                 log.warning("standby: %s", exc)
         for ev in self.mesh.poll():
             if isinstance(ev, TookOver):
-                words.warning("took over from GCS %r (its token went): term %d, network(s) %s",
-                              ev.primary, ev.term, ", ".join(map(str, ev.networks)))
-                role.took_over_wall_s, role.beacons_at_takeover = self.wall(), self.core.stats["beacons"]
+                words.warning(
+                    "took over from GCS %r (its token went): term %d, network(s) %s",
+                    ev.primary,
+                    ev.term,
+                    ", ".join(map(str, ev.networks)),
+                )
+                role.took_over_wall_s, role.beacons_at_takeover = (
+                    self.wall(),
+                    self.core.stats["beacons"],
+                )
                 self._execute(take_over(self.core, now_s))
-                if self.bus is not None:  # now this GCS speaks for the fleet: tokens and latest values
+                if (
+                    self.bus is not None
+                ):  # now this GCS speaks for the fleet: tokens and latest values
                     for vid in self.core.vessels:
                         if not self.core.is_lost(vid):
                             self.bus.declare_alive(vid)
                     for p in self.core.latest():
                         self._publish(p)
             elif isinstance(ev, Fenced):
-                log.error("GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting there",
-                          ev.claim.name, ev.claim.network, ev.claim.term, self.mesh.role.term)
+                log.error(
+                    "GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting there",
+                    ev.claim.name,
+                    ev.claim.network,
+                    ev.claim.term,
+                    self.mesh.role.term,
+                )
             elif isinstance(ev, ClaimConflict):
-                log.error("GCS %r also claims network %d (term %d); this GCS (term %d) keeps it",
-                          ev.claim.name, ev.claim.network, ev.claim.term, self.mesh.role.term)
+                log.error(
+                    "GCS %r also claims network %d (term %d); this GCS (term %d) keeps it",
+                    ev.claim.name,
+                    ev.claim.network,
+                    ev.claim.term,
+                    self.mesh.role.term,
+                )
 
     def _persist(self, now_s: float, force: bool = False) -> None:
         """Write what changed (missions, progress) at once, estimates about once a second."""
@@ -592,12 +738,16 @@ class GcsService:
         if force or now_s - self._last_estimates >= 1.0:
             self._last_estimates = now_s
             self.core.mark_estimates_dirty()
-        if (self.core.dirty or self.core.dirty_channels) and (force or now_s >= self._store_retry_at):
+        if (self.core.dirty or self.core.dirty_channels) and (
+            force or now_s >= self._store_retry_at
+        ):
             dirty, channels = self.core.take_dirty(), self.core.take_dirty_channels()
             try:
                 self._store.save(self.core.snapshot(sorted(dirty)))
                 self._store.save_channels(channels)
-            except StoreError as exc:  # a full disk must not stop fusion: keep it dirty, retry in 1 s
+            except (
+                StoreError
+            ) as exc:  # a full disk must not stop fusion: keep it dirty, retry in 1 s
                 self.core.mark_dirty(dirty)
                 self.core.dirty_channels.update(c.network for c in channels)
                 self._store_retry_at = now_s + 1.0
@@ -630,13 +780,19 @@ class GcsService:
 
     def output_status(self) -> dict:
         """The health of what the service writes: ``{"tlog": ..., "store": ...}`` (None if not configured)."""
-        return {"tlog": self._tlog.stats() if self._tlog is not None else None,
-                "store": self._store_stats() if self._store_stats is not None else None}
+        return {
+            "tlog": self._tlog.stats() if self._tlog is not None else None,
+            "store": self._store_stats() if self._store_stats is not None else None,
+        }
 
     def summary(self) -> dict:
         now = self.clock()
-        return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
-                "mesh": self.mesh.role.describe() if self.mesh is not None else None,
-                "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
-                "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()},
-                "mavlink_out": [p.status() for p in self._proxies]}
+        return {
+            "stats": self.stats.__dict__ | {},
+            "core": dict(self.core.stats),
+            **self.output_status(),
+            "mesh": self.mesh.role.describe() if self.mesh is not None else None,
+            "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
+            "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()},
+            "mavlink_out": [p.status() for p in self._proxies],
+        }

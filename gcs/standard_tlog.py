@@ -28,7 +28,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import GCS_SYSTEM_ID
 from dialect.stream import Encoder
 
@@ -37,16 +37,28 @@ from .errors import TlogError
 from .proxy.fleet import vessel_view
 from .proxy.streams import DEFAULT_INTERVALS_S
 from .proxy.telemetry import build
-from .replay import _source_system
+from .replay import source_system
 from .tlog import read_tlogs, tlog_files
 
 #: The messages written per vessel, in the order written when several are due together.
-MESSAGES = (mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_SYS_STATUS, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-            mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_VFR_HUD)
+MESSAGES = (
+    mav.MAVLINK_MSG_ID_HEARTBEAT,
+    mav.MAVLINK_MSG_ID_SYS_STATUS,
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    mav.MAVLINK_MSG_ID_ATTITUDE,
+    mav.MAVLINK_MSG_ID_VFR_HUD,
+)
 #: Written with every fused state under ``every_state`` (the track at the fusion's rate).
-POSITION_MESSAGES = frozenset({mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ATTITUDE,
-                               mav.MAVLINK_MSG_ID_VFR_HUD})
-_STAMP = struct.Struct(">Q")  # a tlog record's timestamp: microseconds since the Unix epoch, big-endian
+POSITION_MESSAGES = frozenset(
+    {
+        mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+        mav.MAVLINK_MSG_ID_ATTITUDE,
+        mav.MAVLINK_MSG_ID_VFR_HUD,
+    }
+)
+_STAMP = struct.Struct(
+    ">Q"
+)  # a tlog record's timestamp: microseconds since the Unix epoch, big-endian
 
 
 @dataclass
@@ -61,8 +73,9 @@ class StandardTlogSummary:
         return sum(sum(per.values()) for per in self.messages.values())
 
 
-def timed_states(records: Iterable[tuple[float, bytes]], config: CoreConfig = CoreConfig()
-                 ) -> Iterator[tuple[float, GcsCore, list[dict]]]:
+def timed_states(
+    records: Iterable[tuple[float, bytes]], config: CoreConfig = CoreConfig()
+) -> Iterator[tuple[float, GcsCore, list[dict]]]:
     """``(record time, core, state payloads)`` of every tlog record that gave fused states, replayed.
 
     The core is the replay's, just after the record: its vessel model (mode, armed) is what the
@@ -71,17 +84,24 @@ def timed_states(records: Iterable[tuple[float, bytes]], config: CoreConfig = Co
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
     for t_s, frame in records:
-        if _source_system(frame) == GCS_SYSTEM_ID:
+        if source_system(frame) == GCS_SYSTEM_ID:
             continue
-        states = [a.payload for a in core.receive("replay", "tlog", frame, t_s)
-                  if isinstance(a, Publish) and a.what == "state"]
+        states = [
+            a.payload
+            for a in core.receive("replay", "tlog", frame, t_s)
+            if isinstance(a, Publish) and a.what == "state"
+        ]
         if states:
             yield t_s, core, states
 
 
-def standard_records(states: Iterable[tuple[float, GcsCore, list[dict]]], *, every_state: bool = False,
-                     time_scale: float = 1.0, summary: StandardTlogSummary | None = None
-                     ) -> Iterator[tuple[float, bytes]]:
+def standard_records(
+    states: Iterable[tuple[float, GcsCore, list[dict]]],
+    *,
+    every_state: bool = False,
+    time_scale: float = 1.0,
+    summary: StandardTlogSummary | None = None,
+) -> Iterator[tuple[float, bytes]]:
     """The ``(record time, frame)`` of the standard messages due at each of ``states`` (as
     :func:`timed_states` gives them), in time order.
 
@@ -125,8 +145,14 @@ def standard_records(states: Iterable[tuple[float, GcsCore, list[dict]]], *, eve
                 yield stamp_s, enc.encode(msg)
 
 
-def write_standard_tlog(source: str | Path, out: str | Path, config: CoreConfig = CoreConfig(), *,
-                        every_state: bool = False, time_scale: float = 1.0) -> StandardTlogSummary:
+def write_standard_tlog(
+    source: str | Path,
+    out: str | Path,
+    config: CoreConfig = CoreConfig(),
+    *,
+    every_state: bool = False,
+    time_scale: float = 1.0,
+) -> StandardTlogSummary:
     """Replay tlog ``source`` (one file, or a rotated log's index, base name or folder) and write
     the standard tlog ``out`` (replaced); what was written.
 
@@ -137,8 +163,12 @@ def write_standard_tlog(source: str | Path, out: str | Path, config: CoreConfig 
     if dst.exists() and any(os.path.samefile(f, dst) for f in tlog_files(src)):
         raise TlogError(f"{dst}: the standard tlog would replace its own source; name another file")
     summary = StandardTlogSummary()
-    records = standard_records(timed_states(read_tlogs(src), config), every_state=every_state,
-                               time_scale=time_scale, summary=summary)
+    records = standard_records(
+        timed_states(read_tlogs(src), config),
+        every_state=every_state,
+        time_scale=time_scale,
+        summary=summary,
+    )
     tmp = dst.with_name(dst.name + ".part")
     try:
         with open(tmp, "wb") as f:
@@ -150,4 +180,10 @@ def write_standard_tlog(source: str | Path, out: str | Path, config: CoreConfig 
     return summary
 
 
-__all__ = ["MESSAGES", "StandardTlogSummary", "standard_records", "timed_states", "write_standard_tlog"]
+__all__ = [
+    "MESSAGES",
+    "StandardTlogSummary",
+    "standard_records",
+    "timed_states",
+    "write_standard_tlog",
+]

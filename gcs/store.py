@@ -68,7 +68,15 @@ from .linkplan import ChannelPlan, plan_from_record, plan_record
 from .lograte import RateLimitedLog
 from .vessel_id import VesselIdError, check, check_network
 
-__all__ = ["APPLICATION_ID", "ChannelRecord", "PathRecord", "SCHEMA_VERSION", "Store", "StoreError", "VesselRecord"]
+__all__ = [
+    "APPLICATION_ID",
+    "SCHEMA_VERSION",
+    "ChannelRecord",
+    "PathRecord",
+    "Store",
+    "StoreError",
+    "VesselRecord",
+]
 
 log = logging.getLogger("oceano.gcs.store")
 
@@ -78,10 +86,14 @@ MAX_PATH_ID = 65535  # the wire's uint16, 0 excluded
 WAL_MAX_BYTES = 1 << 20  # checkpoint (TRUNCATE) once the WAL is past this after a write
 BUSY_TIMEOUT_MS = 5000  # sqlite3.connect's default, restored after a checkpoint
 _SQLITE_MAGIC = b"SQLite format 3\x00"
-_TABLES_1 = {"vessel": ("sysid", "kind", "next_path_id", "estimate"),
-             "path": ("sysid", "path_id", "points", "held_first", "held_end", "current_index", "payload")}
-_TABLES = _TABLES_1 | {"progress": ("sysid", "path_id", "held_first", "held_end", "current_index"),
-                       "meta": ("key", "value")}
+_TABLES_1 = {
+    "vessel": ("sysid", "kind", "next_path_id", "estimate"),
+    "path": ("sysid", "path_id", "points", "held_first", "held_end", "current_index", "payload"),
+}
+_TABLES = _TABLES_1 | {
+    "progress": ("sysid", "path_id", "held_first", "held_end", "current_index"),
+    "meta": ("key", "value"),
+}
 
 # Column ``sysid`` holds the vessel id (gcs.vessel_id): the system id itself on network 0, which
 # is what files written before networks existed hold.
@@ -123,7 +135,9 @@ MAX_SURVEY_DOC = 64 * 1024 * 1024
 # Each network's link plan and which plan each of its boats acknowledged (gcs.core.durability): a
 # restarted GCS runs the plan its boats still keep to. Added like the survey table (a file
 # without it restarts with no plan, as before it existed).
-CHANNEL_TABLE = "CREATE TABLE IF NOT EXISTS channel (network INTEGER PRIMARY KEY, doc TEXT NOT NULL)"
+CHANNEL_TABLE = (
+    "CREATE TABLE IF NOT EXISTS channel (network INTEGER PRIMARY KEY, doc TEXT NOT NULL)"
+)
 CHANNEL_RECORD_SCHEMA = "oceano.channel-state/1"
 MAX_CHANNEL_DOC = 1024 * 1024
 
@@ -136,7 +150,9 @@ class ChannelRecord:
     plan: ChannelPlan
     acked: dict[int, int]
     origin_held: tuple[int, ...] = ()  # system ids that acknowledged ``origin``
-    origin: tuple[float, float] | None = None  # the GCS's origin then (latitude, longitude, degrees)
+    origin: tuple[float, float] | None = (
+        None  # the GCS's origin then (latitude, longitude, degrees)
+    )
 
 
 @dataclass(frozen=True)
@@ -183,10 +199,14 @@ def _json_object(name: str, text: object) -> dict:
 def _points(blob: object) -> np.ndarray:
     if not isinstance(blob, bytes) or not blob or len(blob) % 24:
         n = len(blob) if isinstance(blob, bytes) else type(blob).__name__
-        raise _Invalid(f"points: expected a non-empty blob of (x, y, speed) float64 triples, got {n} bytes")
+        raise _Invalid(
+            f"points: expected a non-empty blob of (x, y, speed) float64 triples, got {n} bytes"
+        )
     pts = np.frombuffer(blob, dtype="<f8").reshape(-1, 3)
     if not np.isfinite(pts).all():
-        raise _Invalid(f"points: {int((~np.isfinite(pts)).any(axis=1).sum())} of {len(pts)} are not finite")
+        raise _Invalid(
+            f"points: {int((~np.isfinite(pts)).any(axis=1).sum())} of {len(pts)} are not finite"
+        )
     return pts.copy()
 
 
@@ -200,13 +220,17 @@ def _check_vessel(vid: object, kind: object, next_pid: object) -> None:
     _int("next_path_id", next_pid, 1, MAX_PATH_ID)
 
 
-def _check_path(path_id: object, n: int, first: object, end: object, cur: object, payload: dict) -> None:
+def _check_path(
+    path_id: object, n: int, first: object, end: object, cur: object, payload: dict
+) -> None:
     _int("path_id", path_id, 1, MAX_PATH_ID)
-    _int("held_first", first, 0, n)
-    _int("held_end", end, first, n)  # type: ignore[arg-type]
+    held_first = _int("held_first", first, 0, n)
+    _int("held_end", end, held_first, n)
     _int("current_index", cur, 0, n - 1)
     if payload.get("path_id", path_id) != path_id:
-        raise _Invalid(f"payload.path_id = {payload['path_id']!r} but the row's path_id is {path_id}")
+        raise _Invalid(
+            f"payload.path_id = {payload['path_id']!r} but the row's path_id is {path_id}"
+        )
 
 
 def _survey_row(sid: object, doc: object) -> dict:
@@ -239,18 +263,32 @@ def _channel_row(network: object, doc: object) -> ChannelRecord:
     if not (isinstance(held, list) and len(held) <= 254):
         raise _Invalid("origin_held: expected a list of at most 254 system ids")
     held = tuple(_int("origin_held", s, 1, 254) for s in held)
-    if origin is not None and not (isinstance(origin, list) and len(origin) == 2 and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in origin)
-            and abs(origin[0]) <= 90 and abs(origin[1]) <= 180):
+    if origin is not None and not (
+        isinstance(origin, list)
+        and len(origin) == 2
+        and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+            for x in origin
+        )
+        and abs(origin[0]) <= 90
+        and abs(origin[1]) <= 180
+    ):
         raise _Invalid(f"origin = {origin!r}: expected [latitude, longitude] in degrees")
-    return ChannelRecord(net, plan, out, held, None if origin is None else (float(origin[0]), float(origin[1])))
+    return ChannelRecord(
+        net, plan, out, held, None if origin is None else (float(origin[0]), float(origin[1]))
+    )
 
 
 def channel_doc(record: ChannelRecord) -> dict:
     """The JSON object a :class:`ChannelRecord` is stored as."""
-    return {"schema": CHANNEL_RECORD_SCHEMA, "network": record.network, "plan": plan_record(record.plan),
-            "acked": {str(s): p for s, p in sorted(record.acked.items())}, "origin_held": list(record.origin_held),
-            "origin": None if record.origin is None else list(record.origin)}
+    return {
+        "schema": CHANNEL_RECORD_SCHEMA,
+        "network": record.network,
+        "plan": plan_record(record.plan),
+        "acked": {str(s): p for s, p in sorted(record.acked.items())},
+        "origin_held": list(record.origin_held),
+        "origin": None if record.origin is None else list(record.origin),
+    }
 
 
 class Store:
@@ -269,8 +307,14 @@ class Store:
         Checkpoint the WAL into the file (and truncate it) once a write leaves it past this.
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, fresh: bool = False,
-                 wall: Callable[[], float] = time.time, wal_max_bytes: int = WAL_MAX_BYTES) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        fresh: bool = False,
+        wall: Callable[[], float] = time.time,
+        wal_max_bytes: int = WAL_MAX_BYTES,
+    ) -> None:
         self.path = Path(path)
         self._wall = wall
         self.wal_max_bytes = wal_max_bytes
@@ -285,7 +329,9 @@ class Store:
         self.rejected = 0  # records not written: they would not load
         self.save_errors = 0
         self.last_error: str | None = None
-        self._saved_path: dict[int, tuple[int, int]] = {}  # vessel id -> (path id, points) in the file
+        self._saved_path: dict[
+            int, tuple[int, int]
+        ] = {}  # vessel id -> (path id, points) in the file
         self._rejected_logged: dict[int, str] = {}
         self._db: sqlite3.Connection | None = None
         self._surveys: dict[str, dict] = {}
@@ -298,7 +344,9 @@ class Store:
                 raise
             self._set_aside(exc)
             self._records = self._open_checked(new_mark=self._seed_mark())
-        self._saved_path = {r.vid: (r.path.path_id, len(r.path.points)) for r in self._records if r.path}
+        self._saved_path = {
+            r.vid: (r.path.path_id, len(r.path.points)) for r in self._records if r.path
+        }
 
     # ------------------------------------------------------------------ opening
     def _fail(self, what: str) -> StoreError:
@@ -315,35 +363,54 @@ class Store:
             except OSError as exc:
                 raise self._fail(f"cannot read: {exc.strerror or exc}") from exc
             if not head:
-                raise self._fail("is empty (0 bytes): the previous state is lost (--fresh-state starts anew)")
+                raise self._fail(
+                    "is empty (0 bytes): the previous state is lost (--fresh-state starts anew)"
+                )
             if head != _SQLITE_MAGIC:
-                raise self._fail("is not an SQLite database, so not an oceano state DB "
-                                 "(--fresh-state moves it aside and starts anew)")
+                raise self._fail(
+                    "is not an SQLite database, so not an oceano state DB "
+                    "(--fresh-state moves it aside and starts anew)"
+                )
         try:
             self._db = sqlite3.connect(self.path, isolation_level=None)
             app_id = self._db.execute("PRAGMA application_id").fetchone()[0]
             version = self._db.execute("PRAGMA user_version").fetchone()[0]
-            tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            tables = {
+                r[0]
+                for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+            }
             if not existed:
                 self._create(new_mark)
             elif app_id == APPLICATION_ID:
                 if version > SCHEMA_VERSION:
-                    raise self._fail(f"schema version {version} is newer than this GCS reads ({SCHEMA_VERSION})")
+                    raise self._fail(
+                        f"schema version {version} is newer than this GCS reads ({SCHEMA_VERSION})"
+                    )
                 if version < SCHEMA_VERSION or not tables >= set(_TABLES):
-                    raise self._fail(f"oceano state DB with schema version {version} and tables "
-                                     f"{sorted(tables)}: expected version {SCHEMA_VERSION} with {sorted(_TABLES)}")
+                    raise self._fail(
+                        f"oceano state DB with schema version {version} and tables "
+                        f"{sorted(tables)}: expected version {SCHEMA_VERSION} with {sorted(_TABLES)}"
+                    )
                 self._check_columns(_TABLES)
             elif app_id == 0 and version == 0 and tables == set(_TABLES_1):
                 self._check_columns(_TABLES_1)  # schema 1, before the header: ours, adopted below
                 mark = self._db.execute("SELECT MAX(next_path_id) FROM vessel").fetchone()[0]
                 self._create(max(1, mark or 1))
-                log.info("state DB %s: schema 1 given an oceano header (schema %d)", self.path, SCHEMA_VERSION)
+                log.info(
+                    "state DB %s: schema 1 given an oceano header (schema %d)",
+                    self.path,
+                    SCHEMA_VERSION,
+                )
             elif not tables:
-                raise self._fail("is an SQLite database with no tables: the previous state is lost "
-                                 "(--fresh-state starts anew)")
+                raise self._fail(
+                    "is an SQLite database with no tables: the previous state is lost "
+                    "(--fresh-state starts anew)"
+                )
             else:
-                raise self._fail(f"is an SQLite database that is not an oceano state DB (application_id "
-                                 f"{app_id:#x}, tables {sorted(tables)}); --fresh-state moves it aside")
+                raise self._fail(
+                    f"is an SQLite database that is not an oceano state DB (application_id "
+                    f"{app_id:#x}, tables {sorted(tables)}); --fresh-state moves it aside"
+                )
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=NORMAL")  # a killed process loses no commit
             self._db.execute("PRAGMA journal_size_limit=4194304")  # a checkpointed WAL shrinks back
@@ -365,8 +432,10 @@ class Store:
                 self._db.execute(stmt)
         self._db.execute(f"PRAGMA application_id={APPLICATION_ID}")
         self._db.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
-        self._db.executemany("INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)",
-                             [("schema", "oceano.gcs.state"), ("version", SCHEMA_VERSION), ("path_id_mark", mark)])
+        self._db.executemany(
+            "INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)",
+            [("schema", "oceano.gcs.state"), ("version", SCHEMA_VERSION), ("path_id_mark", mark)],
+        )
         self._db.execute("COMMIT")
 
     def _check_columns(self, tables: dict[str, tuple[str, ...]]) -> None:
@@ -385,18 +454,24 @@ class Store:
             raise self._fail(f"table meta, key path_id_mark: {exc}") from None
         vessels: dict[int, tuple] = {}
         for rowid, vid, kind, next_pid, est in self._db.execute(
-                "SELECT rowid, sysid, kind, next_path_id, estimate FROM vessel ORDER BY sysid"):
+            "SELECT rowid, sysid, kind, next_path_id, estimate FROM vessel ORDER BY sysid"
+        ):
             try:
                 _check_vessel(vid, kind, next_pid)
                 estimate = None if est is None else _json_object("estimate", est)
             except _Invalid as exc:
                 raise self._fail(f"table vessel, row {rowid} (vessel {vid!r}): {exc}") from None
             vessels[vid] = (kind, next_pid, estimate)
-        progress = {r[1]: r for r in self._db.execute(
-            "SELECT rowid, sysid, path_id, held_first, held_end, current_index FROM progress")}
+        progress = {
+            r[1]: r
+            for r in self._db.execute(
+                "SELECT rowid, sysid, path_id, held_first, held_end, current_index FROM progress"
+            )
+        }
         paths: dict[int, PathRecord] = {}
         for rowid, vid, pid, blob, first, end, cur, payload in self._db.execute(
-                "SELECT rowid, sysid, path_id, points, held_first, held_end, current_index, payload FROM path"):
+            "SELECT rowid, sysid, path_id, points, held_first, held_end, current_index, payload FROM path"
+        ):
             where = f"table path, row {rowid} (vessel {vid!r})"
             try:
                 if vid not in vessels:
@@ -408,22 +483,30 @@ class Store:
                     prow, _, ppid, first, end, cur = progress.pop(vid)
                     where = f"table progress, row {prow} (vessel {vid!r})"
                     if ppid != pid:
-                        raise _Invalid(f"path_id = {ppid!r} but table path holds path {pid} of this vessel")
+                        raise _Invalid(
+                            f"path_id = {ppid!r} but table path holds path {pid} of this vessel"
+                        )
                     _check_path(pid, len(pts), first, end, cur, body)
             except _Invalid as exc:
                 raise self._fail(f"{where}: {exc}") from None
             paths[vid] = PathRecord(pid, pts, first, end, cur, body)
         for prow, vid, *_ in progress.values():
-            raise self._fail(f"table progress, row {prow} (vessel {vid!r}): no row of this vessel in table path")
-        return [VesselRecord(vid, kind, next_pid, est, paths.get(vid))
-                for vid, (kind, next_pid, est) in vessels.items()]
+            raise self._fail(
+                f"table progress, row {prow} (vessel {vid!r}): no row of this vessel in table path"
+            )
+        return [
+            VesselRecord(vid, kind, next_pid, est, paths.get(vid))
+            for vid, (kind, next_pid, est) in vessels.items()
+        ]
 
     def _read_surveys(self) -> dict[str, dict]:
         assert self._db is not None
         out = {}
         for rowid, sid, doc in self._db.execute("SELECT rowid, id, doc FROM survey ORDER BY id"):
             try:
-                _survey_row(sid, doc if isinstance(doc, str) and len(doc) <= MAX_SURVEY_DOC else None)
+                _survey_row(
+                    sid, doc if isinstance(doc, str) and len(doc) <= MAX_SURVEY_DOC else None
+                )
                 out[sid] = json.loads(doc)
             except _Invalid as exc:
                 raise self._fail(f"table survey, row {rowid} (survey {sid!r}): {exc}") from None
@@ -432,9 +515,15 @@ class Store:
     def _read_channels(self) -> list[ChannelRecord]:
         assert self._db is not None
         out = []
-        for rowid, net, doc in self._db.execute("SELECT rowid, network, doc FROM channel ORDER BY network"):
+        for rowid, net, doc in self._db.execute(
+            "SELECT rowid, network, doc FROM channel ORDER BY network"
+        ):
             try:
-                out.append(_channel_row(net, doc if isinstance(doc, str) and len(doc) <= MAX_CHANNEL_DOC else None))
+                out.append(
+                    _channel_row(
+                        net, doc if isinstance(doc, str) and len(doc) <= MAX_CHANNEL_DOC else None
+                    )
+                )
             except _Invalid as exc:
                 raise self._fail(f"table channel, row {rowid} (network {net!r}): {exc}") from None
         return out
@@ -506,7 +595,9 @@ class Store:
             except (_Invalid, TypeError, ValueError) as exc:
                 self.rejected += 1
                 self.last_error = f"survey {sid!r} not saved: {exc}"
-                log.error("state DB %s: survey %r not saved (it would not load): %s", self.path, sid, exc)
+                log.error(
+                    "state DB %s: survey %r not saved (it would not load): %s", self.path, sid, exc
+                )
                 continue
             rows.append((sid, text))
         self._replace_rows("INSERT OR REPLACE INTO survey(id, doc) VALUES (?, ?)", rows)
@@ -536,12 +627,20 @@ class Store:
 
     def stats(self) -> dict:
         """Counters for a status report (JSON-ready)."""
-        return {"path": str(self.path), "writes": self.writes, "path_writes": self.path_writes,
-                "progress_writes": self.progress_writes, "rejected": self.rejected,
-                "save_errors": self.save_errors, "last_error": self.last_error,
-                "set_aside": str(self.set_aside) if self.set_aside else None, "path_id_floor": self._mark,
-                "checkpoints": self.checkpoints, "checkpoint_errors": self.checkpoint_errors,
-                "wal_bytes_max": self.wal_bytes_max}
+        return {
+            "path": str(self.path),
+            "writes": self.writes,
+            "path_writes": self.path_writes,
+            "progress_writes": self.progress_writes,
+            "rejected": self.rejected,
+            "save_errors": self.save_errors,
+            "last_error": self.last_error,
+            "set_aside": str(self.set_aside) if self.set_aside else None,
+            "path_id_floor": self._mark,
+            "checkpoints": self.checkpoints,
+            "checkpoint_errors": self.checkpoint_errors,
+            "wal_bytes_max": self.wal_bytes_max,
+        }
 
     # ------------------------------------------------------------------ writing
     def _valid(self, v: VesselRecord) -> bool:
@@ -555,14 +654,22 @@ class Store:
                     raise _Invalid(f"payload: expected a dict, got {type(p.payload).__name__}")
                 if np.shape(p.points)[1:] != (3,) or len(p.points) < 1:
                     raise _Invalid(f"points: expected shape (M, 3), got {np.shape(p.points)}")
-                _check_path(p.path_id, len(p.points), p.held_first, p.held_end, p.current_index, p.payload)
+                _check_path(
+                    p.path_id, len(p.points), p.held_first, p.held_end, p.current_index, p.payload
+                )
         except _Invalid as exc:
             self.rejected += 1
             self.last_error = f"vessel {v.vid!r} not saved: {exc}"
-            if self._rejected_logged.get(v.vid) != str(exc):  # once per vessel and fault, not every second
+            if self._rejected_logged.get(v.vid) != str(
+                exc
+            ):  # once per vessel and fault, not every second
                 self._rejected_logged[v.vid] = str(exc)
-                log.error("state DB %s: vessel %r not saved (it would not load), the last good record stays: %s",
-                          self.path, v.vid, exc)
+                log.error(
+                    "state DB %s: vessel %r not saved (it would not load), the last good record stays: %s",
+                    self.path,
+                    v.vid,
+                    exc,
+                )
             return False
         return True
 
@@ -582,30 +689,48 @@ class Store:
                     "INSERT INTO vessel(sysid, kind, next_path_id, estimate) VALUES (?, ?, ?, ?) "
                     "ON CONFLICT(sysid) DO UPDATE SET kind=excluded.kind, next_path_id=excluded.next_path_id, "
                     "estimate=COALESCE(excluded.estimate, vessel.estimate)",
-                    (v.vid, v.kind, v.next_path_id, json.dumps(v.estimate) if v.estimate else None))
+                    (v.vid, v.kind, v.next_path_id, json.dumps(v.estimate) if v.estimate else None),
+                )
                 mark = max(mark, v.next_path_id)
                 p = v.path
                 if p is None:
                     continue
                 mark = max(mark, next_id(p.path_id))
                 key = (p.path_id, len(p.points))
-                if self._saved_path.get(v.vid) == key:  # a path id names its points: only progress moved
-                    db.execute("INSERT OR REPLACE INTO progress(sysid, path_id, held_first, held_end, current_index) "
-                               "VALUES (?, ?, ?, ?, ?)", (v.vid, p.path_id, p.held_first, p.held_end, p.current_index))
+                if (
+                    self._saved_path.get(v.vid) == key
+                ):  # a path id names its points: only progress moved
+                    db.execute(
+                        "INSERT OR REPLACE INTO progress(sysid, path_id, held_first, held_end, current_index) "
+                        "VALUES (?, ?, ?, ?, ?)",
+                        (v.vid, p.path_id, p.held_first, p.held_end, p.current_index),
+                    )
                     progress += 1
                 else:
                     db.execute(
                         "INSERT OR REPLACE INTO path(sysid, path_id, points, held_first, held_end, current_index, "
                         "payload) VALUES (?, ?, ?, ?, ?, ?, ?)",
-                        (v.vid, p.path_id, np.ascontiguousarray(p.points, dtype="<f8").tobytes(), p.held_first,
-                         p.held_end, p.current_index, json.dumps(p.payload)))
+                        (
+                            v.vid,
+                            p.path_id,
+                            np.ascontiguousarray(p.points, dtype="<f8").tobytes(),
+                            p.held_first,
+                            p.held_end,
+                            p.current_index,
+                            json.dumps(p.payload),
+                        ),
+                    )
                     db.execute("DELETE FROM progress WHERE sysid=?", (v.vid,))
                     wrote[v.vid] = key
                     whole += 1
             if mark != self._mark:
                 db.execute("UPDATE meta SET value=? WHERE key='path_id_mark'", (mark,))
             db.execute("COMMIT")
-        except (sqlite3.Error, ValueError, TypeError) as exc:  # a full disk, a payload json cannot write
+        except (
+            sqlite3.Error,
+            ValueError,
+            TypeError,
+        ) as exc:  # a full disk, a payload json cannot write
             self._rollback()
             raise self._save_failed(exc) from exc
         self._saved_path.update(wrote)
@@ -659,8 +784,12 @@ class Store:
                 pass
         if busy:
             self.checkpoint_errors += 1
-            self._said.warning(reason, "state DB %s: WAL checkpoint failed (%s); retried after each write",
-                               self.path, reason)
+            self._said.warning(
+                reason,
+                "state DB %s: WAL checkpoint failed (%s); retried after each write",
+                self.path,
+                reason,
+            )
         else:
             self.checkpoints += 1
 

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
 from planner import GeoOrigin
 
@@ -54,7 +54,6 @@ class MissionSettings:
 
 
 class PathState(enum.Enum):
-    IDLE = "idle"  # nothing to send
     SENDING = "sending"
     COMPLETE = "complete"  # the vessel holds the whole path
     STALLED = "stalled"  # retries spent; backing off
@@ -88,13 +87,20 @@ class MissionBook:
 
     def counters(self) -> dict:
         """``windows_sent``, ``windows_acked``, ``retries``, ``failures``, ``last_ack_delay_s``."""
-        return {"windows_sent": self.windows_sent, "windows_acked": self.windows_acked,
-                "retries": self.retries_total, "failures": self.failures, "last_ack_delay_s": self.last_ack_delay_s}
+        return {
+            "windows_sent": self.windows_sent,
+            "windows_acked": self.windows_acked,
+            "retries": self.retries_total,
+            "failures": self.failures,
+            "last_ack_delay_s": self.last_ack_delay_s,
+        }
 
     def to_record(self, payload: dict) -> PathRecord:
         from .store import PathRecord
 
-        return PathRecord(self.path_id, self.points, self.held_first, self.held_end, self.current_index, payload)
+        return PathRecord(
+            self.path_id, self.points, self.held_first, self.held_end, self.current_index, payload
+        )
 
 
 #: :meth:`PathUplink.start_near`: how far from the path (m) and how far along it (points) a
@@ -120,12 +126,23 @@ class PathUplink(MissionBook):
         Send the next window when the vessel holds fewer than this many points ahead of it.
     """
 
-    def __init__(self, sysid: int, path_id: int, points: np.ndarray, *, window_points: int = 20,
-                 lookahead_points: int = 30, timing: UplinkTiming = UplinkTiming(), start_index: int = 0,
-                 held_end: int = 0) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        path_id: int,
+        points: np.ndarray,
+        *,
+        window_points: int = 20,
+        lookahead_points: int = 30,
+        timing: UplinkTiming = UplinkTiming(),
+        start_index: int = 0,
+        held_end: int = 0,
+    ) -> None:
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 1:
-            raise UplinkError(f"vessel {sysid}: path {path_id} needs points of shape (M, 3), got {pts.shape}")
+            raise UplinkError(
+                f"vessel {sysid}: path {path_id} needs points of shape (M, 3), got {pts.shape}"
+            )
         if not 1 <= window_points <= 40:
             raise UplinkError(f"window_points={window_points}: must be in [1, 40]")
         self.sysid = sysid
@@ -150,27 +167,50 @@ class PathUplink(MissionBook):
         self._first_sent_at: float | None = None
         self.refusals = 0
         self.acks_clamped = 0  # reports past the path's end, taken only up to it
-        self.lowest_index_sent: int | None = None  # in this process: a restart must not go below what was held
+        self.lowest_index_sent: int | None = (
+            None  # in this process: a restart must not go below what was held
+        )
         self.points_skipped = 0  # behind a moving vessel before its first window (start_near)
 
     @classmethod
-    def plan(cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings) -> PathUplink:
-        return cls(sysid, path_id, points, window_points=settings.window_points,
-                   lookahead_points=settings.lookahead_points, timing=settings.timing)
+    def plan(
+        cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings
+    ) -> PathUplink:
+        return cls(
+            sysid,
+            path_id,
+            points,
+            window_points=settings.window_points,
+            lookahead_points=settings.lookahead_points,
+            timing=settings.timing,
+        )
 
     @classmethod
     def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> PathUplink:
         """Resume a stored path: the vessel holds ``held_first..held_end`` and is at ``current_index``."""
-        up = cls(sysid, record.path_id, record.points, window_points=settings.window_points,
-                 lookahead_points=settings.lookahead_points, timing=settings.timing,
-                 start_index=record.held_first, held_end=record.held_end)
+        up = cls(
+            sysid,
+            record.path_id,
+            record.points,
+            window_points=settings.window_points,
+            lookahead_points=settings.lookahead_points,
+            timing=settings.timing,
+            start_index=record.held_first,
+            held_end=record.held_end,
+        )
         up.current_index = record.current_index
         # a held window counts as acknowledged: the next one continues the path (no WINDOW_NEW_PATH)
         up.windows_acked = 1 if record.held_end > record.held_first else 0
         return up
 
-    def start_near(self, x_m: float, y_m: float, *, reach_m: float = START_NEAR_REACH_M,
-                   search_points: int = START_NEAR_SEARCH_POINTS) -> int:
+    def start_near(
+        self,
+        x_m: float,
+        y_m: float,
+        *,
+        reach_m: float = START_NEAR_REACH_M,
+        search_points: int = START_NEAR_SEARCH_POINTS,
+    ) -> int:
         """Before the vessel holds any of this path, start it where the vessel already is.
 
         A path replanned for a moving vessel (a survey's lines moved, a command) begins at
@@ -187,7 +227,7 @@ class PathUplink(MissionBook):
         if self.windows_acked or self.held_end != self.held_first:
             return 0
         first = self.held_first
-        seg = self.points[first:min(first + search_points, self.total), :2]
+        seg = self.points[first : min(first + search_points, self.total), :2]
         if len(seg) < 3:
             return 0
         d = np.hypot(seg[:, 0] - x_m, seg[:, 1] - y_m)
@@ -205,8 +245,13 @@ class PathUplink(MissionBook):
         if self._outstanding is not None:
             n = len(self._outstanding.points)
             end = min(k + n, self.total)
-            self._outstanding = PathWindow(self.sysid, self.path_id, k, self.points[k:end],
-                                           WINDOW_NEW_PATH | (WINDOW_LAST if end == self.total else 0))
+            self._outstanding = PathWindow(
+                self.sysid,
+                self.path_id,
+                k,
+                self.points[k:end],
+                WINDOW_NEW_PATH | (WINDOW_LAST if end == self.total else 0),
+            )
         return j
 
     @property
@@ -222,8 +267,9 @@ class PathUplink(MissionBook):
         """``points_skipped``: sub-waypoints behind a moving vessel left out of its first window."""
         return {"points_skipped": self.points_skipped}
 
-    def next_frame(self, now_s: float, cycle_s: float, airtime_s: float, max_points: int | None = None
-                   ) -> tuple[PathWindow | None, list[UplinkFailed]]:
+    def next_frame(
+        self, now_s: float, cycle_s: float, airtime_s: float, max_points: int | None = None
+    ) -> tuple[PathWindow | None, list[UplinkFailed]]:
         """The window to send now, if any (a new one, or a retry after a timeout), of at most
         ``max_points`` points (what the GCS slot has room for; a retry that is longer waits)."""
         events: list[UplinkFailed] = []
@@ -236,9 +282,14 @@ class PathUplink(MissionBook):
                 self.failures += 1
                 self.state = PathState.STALLED
                 self._stalled_until = now_s + self.timing.backoff_s
-                events.append(UplinkFailed(self.sysid, f"window {self._outstanding.first_index}-"
-                                                       f"{self._outstanding.end_index - 1} of path {self.path_id} "
-                                                       f"unacknowledged after {self._retries} retries"))
+                events.append(
+                    UplinkFailed(
+                        self.sysid,
+                        f"window {self._outstanding.first_index}-"
+                        f"{self._outstanding.end_index - 1} of path {self.path_id} "
+                        f"unacknowledged after {self._retries} retries",
+                    )
+                )
                 self._outstanding = None
                 self._retries = 0
                 return None, events
@@ -259,9 +310,14 @@ class PathUplink(MissionBook):
         first = self.held_end
         end = min(first + min(self.window_points, max_points or self.window_points), self.total)
         flags = (WINDOW_NEW_PATH if first == self.held_first and self.windows_acked == 0 else 0) | (
-            WINDOW_LAST if end == self.total else 0)
-        self._outstanding = PathWindow(self.sysid, self.path_id, first, self.points[first:end], flags)
-        self.lowest_index_sent = first if self.lowest_index_sent is None else min(self.lowest_index_sent, first)
+            WINDOW_LAST if end == self.total else 0
+        )
+        self._outstanding = PathWindow(
+            self.sysid, self.path_id, first, self.points[first:end], flags
+        )
+        self.lowest_index_sent = (
+            first if self.lowest_index_sent is None else min(self.lowest_index_sent, first)
+        )
         self._sent_at = now_s
         self._first_sent_at = now_s
         self._retries = 0
@@ -317,8 +373,12 @@ class PendingCommand:
 class CommandUplink:
     """COMMAND_LONG to one vessel, one at a time, retried until its COMMAND_ACK."""
 
-    def __init__(self, sysid: int, compid: int = mav.MAV_COMP_ID_AUTOPILOT1,
-                 timing: UplinkTiming = UplinkTiming()) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        compid: int = mav.MAV_COMP_ID_AUTOPILOT1,
+        timing: UplinkTiming = UplinkTiming(),
+    ) -> None:
         self.sysid = sysid
         self.compid = compid
         self.timing = timing
@@ -339,14 +399,19 @@ class CommandUplink:
         if cmd.sent and cmd.retries >= self.timing.max_retries:
             self.queue.pop(0)
             self.results.append((cmd.command, -1))
-            events.append(UplinkFailed(self.sysid, f"command {cmd.command} unacknowledged after {cmd.retries} "
-                                                   "retries"))
+            events.append(
+                UplinkFailed(
+                    self.sysid, f"command {cmd.command} unacknowledged after {cmd.retries} retries"
+                )
+            )
             return None, events
         if cmd.sent:
             cmd.retries += 1
             cmd.confirmation = min(255, cmd.confirmation + 1)
         cmd.sent, cmd.sent_at = True, now_s
-        msg = mav.MAVLink_command_long_message(self.sysid, self.compid, cmd.command, cmd.confirmation, *cmd.params)
+        msg = mav.MAVLink_command_long_message(
+            self.sysid, self.compid, cmd.command, cmd.confirmation, *cmd.params
+        )
         return msg, events
 
     def on_ack(self, command: int, result: int) -> bool:

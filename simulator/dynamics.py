@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
 from simulator.errors import SimulatorParameterError, SimulatorShapeError
 
 G_MPS2 = 9.81
@@ -99,14 +98,22 @@ class BoatParams:
     wind_yaw_coeff: float = 0.5 * RHO_AIR_KGPM3 * 1.0 * 0.8 * 0.2
 
     def __post_init__(self) -> None:
-        for name in ("mass_kg", "surge_drag_nspm", "yaw_inertia_kgm2", "yaw_drag_nmspr",
-                     "thrust_max_n", "torque_max_nm", "sway_drag_nspm"):
+        for name in (
+            "mass_kg",
+            "surge_drag_nspm",
+            "yaw_inertia_kgm2",
+            "yaw_drag_nmspr",
+            "thrust_max_n",
+            "torque_max_nm",
+            "sway_drag_nspm",
+        ):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0.0):
                 raise SimulatorParameterError(f"BoatParams.{name} = {value!r}: must be > 0")
         if not self.thrust_min_n <= 0.0:
             raise SimulatorParameterError(
-                f"BoatParams.thrust_min_n = {self.thrust_min_n!r}: must be <= 0")
+                f"BoatParams.thrust_min_n = {self.thrust_min_n!r}: must be <= 0"
+            )
 
     @property
     def top_speed_mps(self) -> float:
@@ -150,7 +157,8 @@ class Environment:
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != k or arr.ndim != 1:
                 raise SimulatorShapeError(
-                    f"Environment.{name} has shape {arr.shape}, need {k} like gust_omega_radps")
+                    f"Environment.{name} has shape {arr.shape}, need {k} like gust_omega_radps"
+                )
             object.__setattr__(self, name, arr)
 
     @classmethod
@@ -264,7 +272,9 @@ def f(
         xdot[..., X] = v * c
         xdot[..., Y] = v * s
         xdot[..., V] = (u[..., THRUST] - params.surge_drag_nspm * v) / params.mass_kg
-        xdot[..., OMEGA] = (u[..., TORQUE] - params.yaw_drag_nmspr * omega) / params.yaw_inertia_kgm2
+        xdot[..., OMEGA] = (
+            u[..., TORQUE] - params.yaw_drag_nmspr * omega
+        ) / params.yaw_inertia_kgm2
     else:
         force_w, moment_w, v_lee = wind_loads(t, x, params, env)
         xdot[..., X] = v * c - v_lee * s + env.current_enu_mps[0]
@@ -322,5 +332,3 @@ def integrate(
         x = rk4_step(fun, t, x, u, dt_s, *args)
         t += dt_s
     return x
-
-

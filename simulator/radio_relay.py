@@ -31,8 +31,12 @@ class RelayCore:
         Fixed boat address (``udpout`` on the boats side).
     """
 
-    def __init__(self, channel: RadioChannel, gcs_peer: Address | None = None,
-                 boats_peer: Address | None = None) -> None:
+    def __init__(
+        self,
+        channel: RadioChannel,
+        gcs_peer: Address | None = None,
+        boats_peer: Address | None = None,
+    ) -> None:
         self.channel = channel
         self.gcs_peers: list[Address] = [gcs_peer] if gcs_peer else []
         self.boat_peers: list[Address] = [boats_peer] if boats_peer else []
@@ -66,7 +70,9 @@ def stats_report(core: RelayCore, elapsed_s: float, speed: float = 1.0) -> dict:
     times ``speed``); ``elapsed_s`` is wall seconds. Times, rates and capacity are reported in
     simulated seconds (wall times ``speed``), so they read as the real radio's.
     """
-    d = core.channel.stats.as_dict(elapsed_s if elapsed_s > 0 and math.isfinite(elapsed_s) else None)
+    d = core.channel.stats.as_dict(
+        elapsed_s if elapsed_s > 0 and math.isfinite(elapsed_s) else None
+    )
     for key in ("airtime_s", "busy_s", "elapsed_s"):
         if key in d:
             d[key] = d[key] * speed

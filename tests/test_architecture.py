@@ -129,11 +129,16 @@ def _cycles(nodes: list[str], edges: dict[str, dict[str, int]]) -> list[list[str
 def test_import_linter_contracts_are_kept() -> None:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    code = ("import sys; from importlinter.cli import lint_imports; "
-            "sys.exit(lint_imports(config_filename='pyproject.toml', no_cache=True, no_logo=True))")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True,
-                          timeout=240)
-    assert proc.returncode == 0, f"import-linter: a contract is broken\n{proc.stdout}\n{proc.stderr}"
+    code = (
+        "import sys; from importlinter.cli import lint_imports; "
+        "sys.exit(lint_imports(config_filename='pyproject.toml', no_cache=True, no_logo=True))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=240
+    )
+    assert proc.returncode == 0, (
+        f"import-linter: a contract is broken\n{proc.stdout}\n{proc.stderr}"
+    )
     assert "3 kept, 0 broken" in proc.stdout, proc.stdout
 
 
@@ -145,7 +150,9 @@ def test_every_import_runs_with_the_direction() -> None:
         for target, line in sorted(targets.items()):
             other = target.split(".")[0]
             if other != top and other not in ALLOWED[top]:
-                against.append(f"{modules[importer].relative_to(REPO)}:{line}: {importer} imports {target}")
+                against.append(
+                    f"{modules[importer].relative_to(REPO)}:{line}: {importer} imports {target}"
+                )
     assert against == [], "imports against the direction:\n" + "\n".join(against)
 
 
@@ -156,8 +163,12 @@ def test_no_cycles_between_modules() -> None:
     lines = []
     for component in cycles:
         members = set(component)
-        arrows = [f"  {a} -> {b} ({modules[a].relative_to(REPO)}:{edges[a][b]})"
-                  for a in component for b in sorted(edges.get(a, {})) if b in members]
+        arrows = [
+            f"  {a} -> {b} ({modules[a].relative_to(REPO)}:{edges[a][b]})"
+            for a in component
+            for b in sorted(edges.get(a, {}))
+            if b in members
+        ]
         lines.append(" <-> ".join(component) + "\n" + "\n".join(arrows))
     assert cycles == [], "import cycles:\n" + "\n".join(lines)
 
@@ -169,3 +180,159 @@ def test_the_cycle_check_sees_a_cycle() -> None:
     modules = {"p": Path("p/__init__.py"), "p.a": Path("p/a.py"), "p.b": Path("p/b.py")}
     assert _resolve("p.a.thing", modules) == "p.a" and _resolve("p.zzz", modules) == "p"
     assert _resolve("numpy.linalg", modules) is None
+
+
+# Faces. Outside ``dialect/`` the dialect is read through its face (``import dialect as mav``),
+# never through the generated module; and no module uses a private member (``_name``) that
+# another module of ours defines: what a module shares it names without the underscore.
+
+#: The code held to the private-member rule (tests may look inside what they test).
+CODE = (*PACKAGES, "benchmarks")
+#: Files outside ``dialect/`` that may import ``dialect._generated``, and why.
+GENERATED_IMPORTERS = {
+    "tests/dialect/test_generated.py": "tests the generated module itself (mavgen's bytes)",
+}
+#: (module, private name) uses allowed across modules, and why.
+_MIXIN = "the Replanning mixin's: house-shell's Replanner makes it public (drop at the merge)"
+PRIVATE_ALLOWED = {
+    ("gcs.core.verbs", "_replan"): _MIXIN,
+    ("gcs.core.verbs", "_traffic"): _MIXIN,
+    ("gcs.core.verbs", "_plan_for"): _MIXIN,
+}
+
+
+def _sources(*tops: str) -> dict[str, tuple[str, str]]:
+    """Every module under ``tops`` by dotted name: (its path from the repository, its source)."""
+    out: dict[str, tuple[str, str]] = {}
+    for top in tops:
+        for path in sorted((REPO / top).rglob("*.py")):
+            rel = path.relative_to(REPO)
+            if rel.parts[:2] == ("dialect", "_generated"):
+                continue
+            parts = rel.with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = (rel.as_posix(), path.read_text())
+    return out
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_uses(sources: dict[str, str]) -> list[tuple[str, int, str]]:
+    """(module, line, name) for each use of a private member that only other modules define:
+    ``from m import _name`` of ours, or ``x._name`` where ``x`` is not ``self``/``cls``."""
+    trees = {m: ast.parse(src) for m, src in sources.items()}
+    defined: dict[str, set[str]] = defaultdict(set)
+    for module, tree in trees.items():
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                names = [node.name]
+            elif isinstance(node, (ast.Attribute, ast.Name)) and isinstance(node.ctx, ast.Store):
+                names = [node.attr if isinstance(node, ast.Attribute) else node.id]
+            elif isinstance(node, (ast.arg, ast.keyword)):
+                names = [node.arg] if node.arg else []  # set_defaults(_run=...) defines _run
+            elif isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.asname or a.name.split(".")[0] for a in node.names]
+            else:
+                continue
+            for name in filter(_is_private, names):
+                defined[name].add(module)
+    uses = []
+    for module, tree in trees.items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (
+                node.level or (node.module or "").split(".")[0] in (*PACKAGES, "benchmarks")
+            ):
+                uses += [(module, node.lineno, a.name) for a in node.names if _is_private(a.name)]
+            elif (
+                isinstance(node, ast.Attribute)
+                and _is_private(node.attr)
+                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))
+                and defined.get(node.attr)
+                and module not in defined[node.attr]
+            ):
+                uses.append((module, node.lineno, node.attr))
+    return uses
+
+
+def test_only_the_dialect_imports_its_generated_module() -> None:
+    offenders = []
+    for rel, src in _sources(*PACKAGES, "benchmarks", "tests").values():
+        if rel.startswith("dialect/") or rel in GENERATED_IMPORTERS:
+            continue
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                targets = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            else:
+                continue
+            if any(t.startswith("dialect._generated") for t in targets):
+                offenders.append(f"{rel}:{node.lineno}")
+    assert not offenders, f"import dialect as mav (the face), not dialect._generated: {offenders}"
+
+
+def test_the_face_has_every_name_the_tree_asks_of_it() -> None:
+    import dialect
+
+    exported = set(dialect.__all__) | {p.stem for p in (REPO / "dialect").glob("*.py")}
+    missing = []
+    for rel, src in _sources(*PACKAGES, "benchmarks", "tests").values():
+        tree = ast.parse(src)
+        aliases = {
+            a.asname or a.name
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Import)
+            for a in n.names
+            if a.name == "dialect"
+        }
+        missing += [
+            f"{rel}:{n.lineno} {n.attr}"
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Attribute)
+            and isinstance(n.value, ast.Name)
+            and n.value.id in aliases
+            and n.attr not in exported
+            and not n.attr.startswith("__")
+        ]
+    assert not missing, f"add these to dialect/__init__.py's tuples: {missing}"
+
+
+def test_the_face_is_lazy_and_every_name_resolves() -> None:
+    # A fresh interpreter: estimator and planner must not load the 26k-line generated module.
+    code = (
+        "import sys, estimator, planner, dialect\n"
+        "assert 'dialect._generated.oceano' not in sys.modules, 'the face loaded it eagerly'\n"
+        "values = [getattr(dialect, n) for n in dialect.__all__]\n"
+        "assert dialect.MAVLink is dialect.pymavlink_module().MAVLink\n"
+        "print(len(values))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr
+    import dialect
+
+    assert int(out.stdout) == len(dialect.__all__)
+
+
+def test_no_module_uses_another_modules_private_members() -> None:
+    sources = {m: src for m, (_, src) in _sources(*CODE).items()}
+    uses = [
+        f"{m}:{line} {name}"
+        for m, line, name in _private_uses(sources)
+        if (m, name) not in PRIVATE_ALLOWED
+    ]
+    assert not uses, f"give these a public name (or a public method): {uses}"
+
+
+def test_the_private_member_check_sees_a_use() -> None:
+    sources = {
+        "gcs.a": "class A:\n    def _hidden(self):\n        return self._hidden\n",
+        "gcs.b": "from gcs.a import A\nA()._hidden()\n",
+        "gcs.c": "from gcs.a import _hidden\n",
+        "gcs.d": "class D:\n    def _hidden(self): ...\nD()._hidden()\n",
+    }
+    assert sorted(_private_uses(sources)) == [("gcs.b", 2, "_hidden"), ("gcs.c", 1, "_hidden")]

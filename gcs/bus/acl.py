@@ -19,8 +19,17 @@ from .errors import BusConfigError
 from .keys import command_keys, data_keys, fleet_prefix, gcs_key
 
 #: The messages zenoh's access control knows (zenoh 1.x ``access_control/rules/messages``).
-ACL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
-                "liveliness_token", "declare_liveliness_subscriber", "liveliness_query")
+ACL_MESSAGES = (
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+)
 #: The GCS's own Zenoh account, when the configuration names none.
 GCS_USER = "oceano-gcs"
 
@@ -36,8 +45,10 @@ def check_private(path: str, what: str) -> None:
     except OSError as exc:
         raise BusConfigError(f"{what} {path!r}: {exc.strerror or exc}") from exc
     if os.name == "posix" and mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise BusConfigError(f"{what} {path!r}: mode {stat.S_IMODE(mode):04o}, others may read it; "
-                             f"a file of secrets must be 0600 (chmod 600 {Path(path).name})")
+        raise BusConfigError(
+            f"{what} {path!r}: mode {stat.S_IMODE(mode):04o}, others may read it; "
+            f"a file of secrets must be 0600 (chmod 600 {Path(path).name})"
+        )
 
 
 def read_users_file(path: str) -> dict[str, str]:
@@ -78,8 +89,9 @@ def read_credentials(user: str, password_file: str | None) -> tuple[str, str]:
     return user, password
 
 
-def access_control(fleet: str, users: Iterable[str], operators: tuple[str, ...],
-                   gcs_accounts: tuple[str, ...]) -> dict:
+def access_control(
+    fleet: str, users: Iterable[str], operators: tuple[str, ...], gcs_accounts: tuple[str, ...]
+) -> dict:
     """The zenoh ``access_control`` section that gives every account of the fleet its role.
 
     - the GCS (``gcs_accounts``): everything on ``oceano/<fleet>/**``, both ways: it puts
@@ -105,23 +117,55 @@ def access_control(fleet: str, users: Iterable[str], operators: tuple[str, ...],
     everything = [f"{fleet_prefix(fleet)}/**"]
     data = list(data_keys(fleet))
     # each GCS's own command key (several GCS on one mesh), and every GCS's tokens for readers
-    commands = list(command_keys(fleet)) + [gcs_key(fleet, "*", "command"), gcs_key(fleet, "*", "command/**")]
+    commands = list(command_keys(fleet)) + [
+        gcs_key(fleet, "*", "command"),
+        gcs_key(fleet, "*", "command/**"),
+    ]
     presence = [gcs_key(fleet, "*", "alive"), gcs_key(fleet, "*", "owns/**")]
     readers = [u for u in users if u not in operators and u not in gcs_accounts]
     rules = [
-        {"id": "gcs", "permission": "allow", "flows": ["ingress", "egress"],
-         "messages": list(ACL_MESSAGES), "key_exprs": everything},
-        {"id": "subscribe", "permission": "allow", "flows": ["ingress"],
-         "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
-         "key_exprs": everything},
-        {"id": "get", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
-         "key_exprs": data},
-        {"id": "receive", "permission": "allow", "flows": ["egress"],
-         "messages": ["put", "reply", "liveliness_token", "declare_queryable"], "key_exprs": data + presence},
-        {"id": "command", "permission": "allow", "flows": ["ingress"], "messages": ["query"],
-         "key_exprs": commands},
-        {"id": "command-reply", "permission": "allow", "flows": ["egress"],
-         "messages": ["reply", "declare_queryable"], "key_exprs": commands},
+        {
+            "id": "gcs",
+            "permission": "allow",
+            "flows": ["ingress", "egress"],
+            "messages": list(ACL_MESSAGES),
+            "key_exprs": everything,
+        },
+        {
+            "id": "subscribe",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+            "key_exprs": everything,
+        },
+        {
+            "id": "get",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["query"],
+            "key_exprs": data,
+        },
+        {
+            "id": "receive",
+            "permission": "allow",
+            "flows": ["egress"],
+            "messages": ["put", "reply", "liveliness_token", "declare_queryable"],
+            "key_exprs": data + presence,
+        },
+        {
+            "id": "command",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["query"],
+            "key_exprs": commands,
+        },
+        {
+            "id": "command-reply",
+            "permission": "allow",
+            "flows": ["egress"],
+            "messages": ["reply", "declare_queryable"],
+            "key_exprs": commands,
+        },
     ]
     # zenoh refuses a subject without any name; no account of a users file can be
     # called ":nobody" (its name ends at the first colon), so an empty role stays empty.
@@ -132,16 +176,24 @@ def access_control(fleet: str, users: Iterable[str], operators: tuple[str, ...],
     ]
     policies = [
         {"rules": ["gcs"], "subjects": ["gcs"]},
-        {"rules": ["subscribe", "get", "receive", "command", "command-reply"],
-         "subjects": ["operators"]},
+        {
+            "rules": ["subscribe", "get", "receive", "command", "command-reply"],
+            "subjects": ["operators"],
+        },
         {"rules": ["subscribe", "get", "receive"], "subjects": ["readers"]},
     ]
-    return {"enabled": True, "default_permission": "deny", "rules": rules,
-            "subjects": subjects, "policies": policies}
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
 
 
-def auth_settings(credentials: tuple[str, str] | None, users_file: str | None,
-                  router_user: str, acl: dict | None) -> list[tuple[str, str]]:
+def auth_settings(
+    credentials: tuple[str, str] | None, users_file: str | None, router_user: str, acl: dict | None
+) -> list[tuple[str, str]]:
     """Zenoh's user/password authentication and, on the GCS, its access control ``acl``.
 
     With ``users_file`` every session must log in (zenoh refuses the others at the

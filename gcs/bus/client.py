@@ -24,12 +24,22 @@ from typing import Any
 
 import zenoh
 
-from .config import BusConfig
-from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
 from gcs.vessel_id import STRIDE
 
 from . import mesh
-from .keys import ALIVE, EVERY_FLEET_ALIVE, KINDS, check_fleet, command_key, every_vessel, fleet_prefix, gcs_key, vessels_key
+from .config import BusConfig
+from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
+from .keys import (
+    ALIVE,
+    EVERY_FLEET_ALIVE,
+    KINDS,
+    check_fleet,
+    command_key,
+    every_vessel,
+    fleet_prefix,
+    gcs_key,
+    vessels_key,
+)
 from .payloads import decode_reply, encode_json
 from .session import CommandHandler, FleetBus
 
@@ -123,7 +133,9 @@ def send_command(
     return _route(session, fleet, data, payload, timeout_s)
 
 
-def _route(session: zenoh.Session, fleet: str, data: bytes, payload: Mapping, timeout_s: float) -> dict:
+def _route(
+    session: zenoh.Session, fleet: str, data: bytes, payload: Mapping, timeout_s: float
+) -> dict:
     """Send to the owner of the command's vessel, or to every GCS for a fleet-wide verb.
 
     Owners are the GCS processes' claims on the bus (:mod:`gcs.bus.mesh`); without claims (one
@@ -141,8 +153,10 @@ def _route(session: zenoh.Session, fleet: str, data: bytes, payload: Mapping, ti
         return _ask(session, key, data, payload, timeout_s)
     replies = _ask_all(session, fleet, sorted(names), data, timeout_s)
     if not replies:
-        raise CommandTimeout(f"command {payload.get('verb')!r}: no reply from any of the GCS processes "
-                             f"{sorted(names)} after {timeout_s} s")
+        raise CommandTimeout(
+            f"command {payload.get('verb')!r}: no reply from any of the GCS processes "
+            f"{sorted(names)} after {timeout_s} s"
+        )
     return mesh.merge_replies(str(payload.get("verb")), replies, owned)
 
 
@@ -155,12 +169,20 @@ def _vessel_of(payload: Mapping) -> int | None:
     return None
 
 
-def _ask_all(session: zenoh.Session, fleet: str, names: list[str], data: bytes, timeout_s: float) -> dict[str, dict]:
+def _ask_all(
+    session: zenoh.Session, fleet: str, names: list[str], data: bytes, timeout_s: float
+) -> dict[str, dict]:
     """The envelopes of every GCS's reply to one query on ``oceano/<fleet>/gcs/*/command``."""
     out: dict[str, dict] = {}
     key = gcs_key(fleet, "*", "command")
-    replies = session.get(key, payload=data, encoding=zenoh.Encoding.APPLICATION_JSON, timeout=timeout_s,
-                          target=zenoh.QueryTarget.ALL, consolidation=zenoh.ConsolidationMode.NONE)
+    replies = session.get(
+        key,
+        payload=data,
+        encoding=zenoh.Encoding.APPLICATION_JSON,
+        timeout=timeout_s,
+        target=zenoh.QueryTarget.ALL,
+        consolidation=zenoh.ConsolidationMode.NONE,
+    )
     for reply in replies:
         if reply.ok is None:
             continue
@@ -172,14 +194,17 @@ def _ask_all(session: zenoh.Session, fleet: str, names: list[str], data: bytes, 
 
 def _ask(session: zenoh.Session, key: str, data: bytes, payload: Mapping, timeout_s: float) -> dict:
     start = time.monotonic()
-    replies = session.get(key, payload=data, encoding=zenoh.Encoding.APPLICATION_JSON,
-                          timeout=timeout_s)
+    replies = session.get(
+        key, payload=data, encoding=zenoh.Encoding.APPLICATION_JSON, timeout=timeout_s
+    )
     for reply in replies:
         if reply.ok is not None:
             return decode_reply(reply.ok.payload.to_bytes(), key)
         err = reply.err
-        return {"ok": False, "error": {"type": "ReplyError",
-                                       "message": err.payload.to_string() if err else ""}}
+        return {
+            "ok": False,
+            "error": {"type": "ReplyError", "message": err.payload.to_string() if err else ""},
+        }
     waited = time.monotonic() - start
     raise CommandTimeout(
         f"command {payload.get('verb')!r} on {key}: no reply after {waited:.1f} s "
@@ -245,7 +270,9 @@ class QueryDone:
     """A query finished (its events precede this one)."""
 
 
-WatchEvent = Received | Presence | GcsPresence | PresenceSynced | FleetsSeen | SourceMatching | QueryDone
+WatchEvent = (
+    Received | Presence | GcsPresence | PresenceSynced | FleetsSeen | SourceMatching | QueryDone
+)
 
 
 def _stamp(sample: zenoh.Sample) -> int | None:
@@ -291,42 +318,68 @@ class FleetWatch:
         put = self.events.put
         self.session.declare_subscriber(
             vessels_key(self.fleet),
-            lambda s: put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
-            if s.kind == zenoh.SampleKind.PUT else None)
+            lambda s: (
+                put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
+                if s.kind == zenoh.SampleKind.PUT
+                else None
+            ),
+        )
         self.session.declare_subscriber(  # fleet surveys (survey/<id>/{plan,lines,coverage})
             f"{fleet_prefix(self.fleet)}/survey/**",
-            lambda s: put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
-            if s.kind == zenoh.SampleKind.PUT else None)
+            lambda s: (
+                put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
+                if s.kind == zenoh.SampleKind.PUT
+                else None
+            ),
+        )
         self.session.liveliness().declare_subscriber(
             every_vessel(self.fleet, ALIVE),
-            lambda s: put(Presence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
+            lambda s: put(Presence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
+            history=True,
+        )
         self.session.liveliness().declare_subscriber(  # which GCS owns which network (gcs.bus.mesh)
             gcs_key(self.fleet, "*", "**"),
-            lambda s: put(GcsPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
+            lambda s: put(GcsPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
+            history=True,
+        )
         for kind in KINDS:
             querier = self.session.declare_querier(
-                every_vessel(self.fleet, kind), target=zenoh.QueryTarget.ALL,
-                consolidation=zenoh.ConsolidationMode.NONE, timeout=self.timeout_s)
+                every_vessel(self.fleet, kind),
+                target=zenoh.QueryTarget.ALL,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=self.timeout_s,
+            )
             self._queriers[kind] = querier
             self.matching[kind] = querier.matching_status.matching
             querier.declare_matching_listener(
-                lambda st, kind=kind: put(SourceMatching(kind, st.matching)))
+                lambda st, kind=kind: put(SourceMatching(kind, st.matching))
+            )
         self.ask(KINDS)
-        self._query(self.session.liveliness().get(every_vessel(self.fleet, ALIVE), timeout=self.timeout_s),
-                    lambda r: Presence(str(r.ok.key_expr), True), PresenceSynced)
+        self._query(
+            self.session.liveliness().get(every_vessel(self.fleet, ALIVE), timeout=self.timeout_s),
+            lambda r: Presence(str(r.ok.key_expr), True),
+            PresenceSynced,
+        )
         return self
 
     def ask(self, kinds: Iterable[str]) -> None:
         """Query the latest values of these kinds again (replies come as ``Received("get", ...)``)."""
         for kind in kinds:
-            self._query(self._queriers[kind].get(),
-                        lambda r: Received("get", str(r.ok.key_expr), r.ok.payload.to_bytes(), _stamp(r.ok)))
+            self._query(
+                self._queriers[kind].get(),
+                lambda r: Received(
+                    "get", str(r.ok.key_expr), r.ok.payload.to_bytes(), _stamp(r.ok)
+                ),
+            )
 
     def sweep_fleets(self) -> None:
         """Ask for the tokens of every fleet (no payloads to carry); ends with :class:`FleetsSeen`."""
         keys: list[str] = []
-        self._query(self.session.liveliness().get(EVERY_FLEET_ALIVE, timeout=self.timeout_s),
-                    lambda r: keys.append(str(r.ok.key_expr)), lambda: FleetsSeen(tuple(keys)))
+        self._query(
+            self.session.liveliness().get(EVERY_FLEET_ALIVE, timeout=self.timeout_s),
+            lambda r: keys.append(str(r.ok.key_expr)),
+            lambda: FleetsSeen(tuple(keys)),
+        )
 
     @property
     def idle(self) -> bool:

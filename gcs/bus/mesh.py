@@ -27,15 +27,25 @@ from dataclasses import dataclass
 import zenoh
 
 from .errors import NetworkClaimed
-from .keys import (check_gcs_name, claim_key, every_claim, gcs_key, is_fleet_name, parse_claim_key,
-                   parse_gcs_alive_key)
+from .keys import (
+    check_gcs_name,
+    claim_key,
+    every_claim,
+    gcs_key,
+    is_fleet_name,
+    parse_claim_key,
+    parse_gcs_alive_key,
+)
 
 _NOT_IN_NAME = re.compile(r"[/*$?#\s]+")
 
 
 def default_name(host: str | None = None, pid: int | None = None) -> str:
     """``gcs-<host>-<pid>``: unique per process on a mesh of machines with distinct host names."""
-    host = _NOT_IN_NAME.sub("-", host if host is not None else socket.gethostname()).strip("-") or "host"
+    host = (
+        _NOT_IN_NAME.sub("-", host if host is not None else socket.gethostname()).strip("-")
+        or "host"
+    )
     name = f"gcs-{host}-{os.getpid() if pid is None else pid}"
     return check_gcs_name(name)
 
@@ -162,11 +172,17 @@ class Presence:
             if found and found[0].name != self.name:
                 put(ClaimSeen(found[0], s.kind == zenoh.SampleKind.PUT))
 
-        self._subscribers.append(live.declare_subscriber(gcs_key(self.fleet, "*", "alive"), on_alive, history=True))
-        self._subscribers.append(live.declare_subscriber(every_claim(self.fleet), on_claim, history=True))
+        self._subscribers.append(
+            live.declare_subscriber(gcs_key(self.fleet, "*", "alive"), on_alive, history=True)
+        )
+        self._subscribers.append(
+            live.declare_subscriber(every_claim(self.fleet), on_claim, history=True)
+        )
         return self
 
-    def others(self, timeout_s: float = 2.0, queries: int = 2, gap_s: float = 0.1) -> dict[int, Claim]:
+    def others(
+        self, timeout_s: float = 2.0, queries: int = 2, gap_s: float = 0.1
+    ) -> dict[int, Claim]:
         """The owner of each network among the other GCS processes' claims: the union of
         ``queries`` liveliness queries ``gap_s`` apart and of what a liveliness subscriber with
         history, declared for the while, has been told. On a loaded machine a lone query now and
@@ -179,7 +195,9 @@ class Presence:
             if s.kind == zenoh.SampleKind.PUT:
                 pushed.extend(_claims_of([_AsReply(s)]))
 
-        sub = self.session.liveliness().declare_subscriber(every_claim(self.fleet), on_claim, history=True)
+        sub = self.session.liveliness().declare_subscriber(
+            every_claim(self.fleet), on_claim, history=True
+        )
         try:
             seen: list[Claim] = []
             for k in range(max(1, queries)):
@@ -222,13 +240,16 @@ class Presence:
             if c is not None:
                 raise NetworkClaimed(
                     f"network {n}: already owned by GCS {c.name!r} (term {c.term}) on fleet {self.fleet!r}; "
-                    f"GCS {self.name!r} refuses to serve it (another --link network, or --standby-for {c.name})")
+                    f"GCS {self.name!r} refuses to serve it (another --link network, or --standby-for {c.name})"
+                )
         return taken
 
     def claim(self, networks: Iterable[int], term: int) -> None:
         """Declare this GCS's claims of ``networks`` in ``term`` (replacing older claims of them)."""
         for n in sorted(set(networks)):
-            token = self.session.liveliness().declare_token(claim_key(self.fleet, self.name, n, term))
+            token = self.session.liveliness().declare_token(
+                claim_key(self.fleet, self.name, n, term)
+            )
             with self._lock:
                 old, self._tokens[n] = self._tokens.get(n), token
             if old is not None:
@@ -249,7 +270,9 @@ class Presence:
 
     def close(self) -> None:
         with self._lock:
-            entities = [*self._tokens.values(), *self._subscribers] + ([self._alive] if self._alive else [])
+            entities = [*self._tokens.values(), *self._subscribers] + (
+                [self._alive] if self._alive else []
+            )
             self._tokens.clear()
             self._subscribers.clear()
             self._alive = None
@@ -276,12 +299,19 @@ def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Cl
     ``gcs``; the plans by network from their owners; the counters summed; every GCS's own part
     under ``gcs``. Any other verb: ``{"by_gcs": {name: envelope}}``, ok when every reply is.
     """
-    ok = {n: e["result"] for n, e in replies.items() if e.get("ok") and isinstance(e.get("result"), dict)}
+    ok = {
+        n: e["result"]
+        for n, e in replies.items()
+        if e.get("ok") and isinstance(e.get("result"), dict)
+    }
     errors = {n: e.get("error") for n, e in replies.items() if not e.get("ok")}
     if verb != "status":
         return {"ok": bool(replies) and not errors, "result": {"by_gcs": dict(replies)}}
     if not ok:
-        return {"ok": False, "error": {"type": "CommandReplyError", "message": f"no GCS answered status: {errors}"}}
+        return {
+            "ok": False,
+            "error": {"type": "CommandReplyError", "message": f"no GCS answered status: {errors}"},
+        }
     vessels: dict[int, dict] = {}
     plans: dict[str, dict] = {}
     stats: dict[str, float] = {}
@@ -303,8 +333,14 @@ def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Cl
                 plans.setdefault(str(net), p)
         _add(stats, r.get("stats"))
         _add(refused, r.get("refused"))
-    result = {"vessels": [vessels[k] for k in sorted(vessels)], "plans": dict(sorted(plans.items())),
-              "plan": plans.get("0"), "stats": stats, "refused": refused, "gcs": per_gcs}
+    result = {
+        "vessels": [vessels[k] for k in sorted(vessels)],
+        "plans": dict(sorted(plans.items())),
+        "plan": plans.get("0"),
+        "stats": stats,
+        "refused": refused,
+        "gcs": per_gcs,
+    }
     if errors:
         result["errors"] = errors
     return {"ok": True, "result": result}
@@ -317,5 +353,16 @@ def _add(total: dict, part: object) -> None:
                 total[k] = total.get(k, 0) + v
 
 
-__all__ = ["Claim", "ClaimSeen", "GcsSeen", "MeshEvent", "Presence", "alive_names", "claims", "default_name",
-           "merge_replies", "owners", "winners"]
+__all__ = [
+    "Claim",
+    "ClaimSeen",
+    "GcsSeen",
+    "MeshEvent",
+    "Presence",
+    "alive_names",
+    "claims",
+    "default_name",
+    "merge_replies",
+    "owners",
+    "winners",
+]

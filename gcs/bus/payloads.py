@@ -45,8 +45,11 @@ SCHEMA_SAMPLE = "oceano.sample/1"
 SCHEMA_SURVEY_PLAN = "oceano.survey.plan/1"
 SCHEMA_SURVEY_LINES = "oceano.survey.lines/1"
 SCHEMA_SURVEY_COVERAGE = "oceano.survey.coverage/1"
-SURVEY_SCHEMAS: Mapping[str, str] = {"plan": SCHEMA_SURVEY_PLAN, "lines": SCHEMA_SURVEY_LINES,
-                                     "coverage": SCHEMA_SURVEY_COVERAGE}
+SURVEY_SCHEMAS: Mapping[str, str] = {
+    "plan": SCHEMA_SURVEY_PLAN,
+    "lines": SCHEMA_SURVEY_LINES,
+    "coverage": SCHEMA_SURVEY_COVERAGE,
+}
 #: The schema each kind of vessel payload carries.
 SCHEMAS: Mapping[str, str] = {"state": SCHEMA_STATE, "path": SCHEMA_PATH, "link": SCHEMA_LINK}
 #: The largest command payload the GCS reads (bytes); a bigger one is refused unread.
@@ -91,7 +94,13 @@ def _nonfinite(obj: Any) -> bool:
         if kind is float:
             if not math.isfinite(v):
                 return True
-        elif kind is not int and kind is not str and kind is not bool and v is not None and _nonfinite(v):
+        elif (
+            kind is not int
+            and kind is not str
+            and kind is not bool
+            and v is not None
+            and _nonfinite(v)
+        ):
             return True
     return False
 
@@ -163,14 +172,15 @@ def check_command_size(size: int) -> None:
     """Refuse a command payload of ``size`` bytes over :data:`MAX_COMMAND_BYTES`, before it is read."""
     if size > MAX_COMMAND_BYTES:
         raise CommandRefused(
-            f"command payload of {size} bytes: over the bound of {MAX_COMMAND_BYTES} bytes")
+            f"command payload of {size} bytes: over the bound of {MAX_COMMAND_BYTES} bytes"
+        )
 
 
 def decode_command(data: bytes, key: str, key_verb: str = "") -> dict:
     """The command object of a query's payload ``data`` (``b""``: none) asked on ``key``.
 
-    ``key_verb`` is the verb the key names (``command/<verb>``, see
-    :func:`gcs.bus.keys.command_suffix`): a payload without ``verb`` gets it, one with another
+    ``key_verb`` is the verb the key names (what follows ``command/``, as
+    :class:`gcs.bus.session.FleetBus` reads it): a payload without ``verb`` gets it, one with another
     verb is refused. Raises :class:`CommandRefused` over a bound and
     :class:`CommandPayloadError` for anything but a JSON object with a non-empty string verb.
     """
@@ -182,21 +192,25 @@ def decode_command(data: bytes, key: str, key_verb: str = "") -> dict:
         if depth > MAX_COMMAND_DEPTH:
             raise CommandRefused(
                 f"command payload nests {depth} levels deep: over the bound of "
-                f"{MAX_COMMAND_DEPTH} levels")
+                f"{MAX_COMMAND_DEPTH} levels"
+            )
         try:
             payload = json.loads(data)
         except (UnicodeDecodeError, ValueError) as exc:
             raise CommandPayloadError(f"command payload is not valid JSON: {exc}") from None
     if not isinstance(payload, dict):
         raise CommandPayloadError(
-            f"command payload: expected a JSON object, got {type(payload).__name__}")
+            f"command payload: expected a JSON object, got {type(payload).__name__}"
+        )
     if key_verb and "/" not in key_verb:
         if payload.setdefault("verb", key_verb) != key_verb:
             raise CommandPayloadError(
-                f"command verb={payload['verb']!r} disagrees with key {key!r}")
+                f"command verb={payload['verb']!r} disagrees with key {key!r}"
+            )
     if not isinstance(payload.get("verb"), str) or not payload["verb"]:
         raise CommandPayloadError(
-            f"command payload: 'verb' must be a non-empty string, got {payload.get('verb')!r}")
+            f"command payload: 'verb' must be a non-empty string, got {payload.get('verb')!r}"
+        )
     return payload
 
 

@@ -10,90 +10,203 @@ HELP = "run the GCS: fuse the fleet's telemetry, uplink sub-waypoints, publish o
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", metavar="FILE", help="gcs.toml (see gcs/config.py); flags override it")
-    parser.add_argument("--link", action="append", metavar="URL",
-                        help="MAVLink endpoint (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEV:BAUD); repeatable. "
-                             "URL?network=N puts its boats on network N: vessel id N*1000 + system id")
-    parser.add_argument("--standard-link", action="append", metavar="URL",
-                        help="a link of stock MAVLink boats, driven through MAVSDK (e.g. udpin:0.0.0.0:14560); "
-                             "added to the others, repeatable")
+    parser.add_argument(
+        "--config", metavar="FILE", help="gcs.toml (see gcs/config.py); flags override it"
+    )
+    parser.add_argument(
+        "--link",
+        action="append",
+        metavar="URL",
+        help="MAVLink endpoint (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEV:BAUD); repeatable. "
+        "URL?network=N puts its boats on network N: vessel id N*1000 + system id",
+    )
+    parser.add_argument(
+        "--standard-link",
+        action="append",
+        metavar="URL",
+        help="a link of stock MAVLink boats, driven through MAVSDK (e.g. udpin:0.0.0.0:14560); "
+        "added to the others, repeatable",
+    )
     parser.add_argument("--fleet", help="fleet name (Zenoh key prefix oceano/<fleet>)")
-    parser.add_argument("--name", metavar="NAME",
-                        help="this GCS's name on the Zenoh mesh (oceano/<fleet>/gcs/<NAME>; default gcs-<host>-<pid>): "
-                             "it claims the networks of its links, and a network another GCS owns is refused")
-    parser.add_argument("--standby-for", metavar="NAME",
-                        help="stand by for GCS NAME: listen on the links only, follow its missions, and take its "
-                             "networks over (transmitting) when its liveliness token goes")
-    parser.add_argument("--zenoh-listen", action="append", metavar="ENDPOINT",
-                        help="embedded router endpoint (default tcp/127.0.0.1:7447)")
-    parser.add_argument("--zenoh-connect", action="append", metavar="ENDPOINT",
-                        help="join an existing Zenoh router mesh instead of being the router")
+    parser.add_argument(
+        "--name",
+        metavar="NAME",
+        help="this GCS's name on the Zenoh mesh (oceano/<fleet>/gcs/<NAME>; default gcs-<host>-<pid>): "
+        "it claims the networks of its links, and a network another GCS owns is refused",
+    )
+    parser.add_argument(
+        "--standby-for",
+        metavar="NAME",
+        help="stand by for GCS NAME: listen on the links only, follow its missions, and take its "
+        "networks over (transmitting) when its liveliness token goes",
+    )
+    parser.add_argument(
+        "--zenoh-listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="embedded router endpoint (default tcp/127.0.0.1:7447)",
+    )
+    parser.add_argument(
+        "--zenoh-connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="join an existing Zenoh router mesh instead of being the router",
+    )
     parser.add_argument("--no-zenoh", action="store_true", help="no Zenoh at all")
-    parser.add_argument("--cfg", action="append", default=[], metavar="KEY:VALUE",
-                        help="Zenoh configuration override (json5 value), repeatable")
-    parser.add_argument("--mavlink-out", action="append", metavar="URL",
-                        help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551; repeatable (one endpoint "
-                             "each, replacing the config's [[mavlink_out]]); URL?network=N serves network N's vessels")
-    parser.add_argument("--mavlink-out-key", metavar="FILE",
-                        help="the operators' own signing key for MAVLink out (never the fleet key or a boat's): "
-                             "clients must sign with it; required when the GCS has --signing-key(-dir)")
+    parser.add_argument(
+        "--cfg",
+        action="append",
+        default=[],
+        metavar="KEY:VALUE",
+        help="Zenoh configuration override (json5 value), repeatable",
+    )
+    parser.add_argument(
+        "--mavlink-out",
+        action="append",
+        metavar="URL",
+        help="MAVLink out for QGC/MAVProxy, e.g. udpout:127.0.0.1:14551; repeatable (one endpoint "
+        "each, replacing the config's [[mavlink_out]]); URL?network=N serves network N's vessels",
+    )
+    parser.add_argument(
+        "--mavlink-out-key",
+        metavar="FILE",
+        help="the operators' own signing key for MAVLink out (never the fleet key or a boat's): "
+        "clients must sign with it; required when the GCS has --signing-key(-dir)",
+    )
     parser.add_argument("--tlog", metavar="FILE", help="write every received frame here")
-    parser.add_argument("--states-out", metavar="FILE", help="append every published state as a JSON line")
-    parser.add_argument("--signing-key", metavar="FILE",
-                        help="sign every uplink frame with this MAVLink 2 key (oceano keys create FILE)")
-    parser.add_argument("--signing-key-dir", metavar="DIR",
-                        help="per-boat keys DIR/<vessel id>.key (the boats' layout): each boat's telemetry is "
-                             "verified with, and its uplink signed with, its own key")
-    parser.add_argument("--accept-unsigned", action="store_true",
-                        help="with a key: still take unsigned telemetry on every --link (stock boats without "
-                             "signing); per link: URL?accept_unsigned=1")
-    parser.add_argument("--geofence", metavar="FILE",
-                        help="GeoJSON water polygon: operators' paths that leave it are refused")
-    parser.add_argument("--roster", metavar="IDS",
-                        help="the fleet's vessel ids, comma separated (e.g. 1,2,3,1001): only they get a slot")
-    parser.add_argument("--zenoh-users", metavar="FILE",
-                        help="user:password lines: every Zenoh session must log in; consoles read, only "
-                             "operators command")
-    parser.add_argument("--zenoh-user", metavar="NAME",
-                        help="this GCS's own Zenoh account, to log in to a secured mesh (--zenoh-connect)")
-    parser.add_argument("--zenoh-password-file", metavar="FILE", help="the password of --zenoh-user")
-    parser.add_argument("--zenoh-operator", action="append", metavar="NAME",
-                        help="an account of --zenoh-users that may send commands (default: operator)")
-    parser.add_argument("--zenoh-tls-ca", metavar="PEM",
-                        help="the CA of the bus's certificates (for tls/ endpoints: --zenoh-listen tls/HOST:PORT)")
-    parser.add_argument("--zenoh-tls-cert", metavar="PEM", help="this GCS's TLS certificate, signed by the CA")
-    parser.add_argument("--zenoh-tls-key", metavar="PEM", help="the private key of --zenoh-tls-cert (mode 0600)")
-    parser.add_argument("--zenoh-mtls", action="store_true",
-                        help="mutual TLS: refuse a session without a certificate of --zenoh-tls-ca")
-    parser.add_argument("--state-db", metavar="FILE",
-                        help="SQLite file of missions and uplink progress: a restart resumes from it")
-    parser.add_argument("--fresh-state", action="store_true",
-                        help="with --state-db: start empty when the file is empty or not an oceano state DB "
-                             "(otherwise that is an error)")
-    parser.add_argument("--mission", action="append", default=[], metavar="VESSEL:FILE",
-                        help="assign a mission file to a vessel (its id: the system id on network 0) when it "
-                             "appears, and start it")
-    parser.add_argument("--lost-after", type=float, metavar="S", help="declare a silent vessel lost after S s")
-    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (wall clock)")
-    parser.add_argument("--time-scale", type=float, default=1.0, metavar="X",
-                        help="run the GCS clock X times faster than the wall clock (for simulators run with "
-                             "--speed X; timeouts, cycles and the lost-vessel silence are in scaled seconds)")
+    parser.add_argument(
+        "--states-out", metavar="FILE", help="append every published state as a JSON line"
+    )
+    parser.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="sign every uplink frame with this MAVLink 2 key (oceano keys create FILE)",
+    )
+    parser.add_argument(
+        "--signing-key-dir",
+        metavar="DIR",
+        help="per-boat keys DIR/<vessel id>.key (the boats' layout): each boat's telemetry is "
+        "verified with, and its uplink signed with, its own key",
+    )
+    parser.add_argument(
+        "--accept-unsigned",
+        action="store_true",
+        help="with a key: still take unsigned telemetry on every --link (stock boats without "
+        "signing); per link: URL?accept_unsigned=1",
+    )
+    parser.add_argument(
+        "--geofence",
+        metavar="FILE",
+        help="GeoJSON water polygon: operators' paths that leave it are refused",
+    )
+    parser.add_argument(
+        "--roster",
+        metavar="IDS",
+        help="the fleet's vessel ids, comma separated (e.g. 1,2,3,1001): only they get a slot",
+    )
+    parser.add_argument(
+        "--zenoh-users",
+        metavar="FILE",
+        help="user:password lines: every Zenoh session must log in; consoles read, only "
+        "operators command",
+    )
+    parser.add_argument(
+        "--zenoh-user",
+        metavar="NAME",
+        help="this GCS's own Zenoh account, to log in to a secured mesh (--zenoh-connect)",
+    )
+    parser.add_argument(
+        "--zenoh-password-file", metavar="FILE", help="the password of --zenoh-user"
+    )
+    parser.add_argument(
+        "--zenoh-operator",
+        action="append",
+        metavar="NAME",
+        help="an account of --zenoh-users that may send commands (default: operator)",
+    )
+    parser.add_argument(
+        "--zenoh-tls-ca",
+        metavar="PEM",
+        help="the CA of the bus's certificates (for tls/ endpoints: --zenoh-listen tls/HOST:PORT)",
+    )
+    parser.add_argument(
+        "--zenoh-tls-cert", metavar="PEM", help="this GCS's TLS certificate, signed by the CA"
+    )
+    parser.add_argument(
+        "--zenoh-tls-key", metavar="PEM", help="the private key of --zenoh-tls-cert (mode 0600)"
+    )
+    parser.add_argument(
+        "--zenoh-mtls",
+        action="store_true",
+        help="mutual TLS: refuse a session without a certificate of --zenoh-tls-ca",
+    )
+    parser.add_argument(
+        "--state-db",
+        metavar="FILE",
+        help="SQLite file of missions and uplink progress: a restart resumes from it",
+    )
+    parser.add_argument(
+        "--fresh-state",
+        action="store_true",
+        help="with --state-db: start empty when the file is empty or not an oceano state DB "
+        "(otherwise that is an error)",
+    )
+    parser.add_argument(
+        "--mission",
+        action="append",
+        default=[],
+        metavar="VESSEL:FILE",
+        help="assign a mission file to a vessel (its id: the system id on network 0) when it "
+        "appears, and start it",
+    )
+    parser.add_argument(
+        "--lost-after", type=float, metavar="S", help="declare a silent vessel lost after S s"
+    )
+    parser.add_argument(
+        "--duration", type=float, metavar="S", help="stop after S seconds (wall clock)"
+    )
+    parser.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="run the GCS clock X times faster than the wall clock (for simulators run with "
+        "--speed X; timeouts, cycles and the lost-vessel silence are in scaled seconds)",
+    )
     parser.add_argument("--summary-out", metavar="FILE", help="write a JSON summary at exit")
     talk = parser.add_mutually_exclusive_group()
-    talk.add_argument("-v", "--verbose", action="store_true", help="also the service's detail (links, plans, uplinks)")
-    talk.add_argument("-q", "--quiet", action="store_true",
-                      help="only errors: no startup line, vessel news or fleet summary")
+    talk.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="also the service's detail (links, plans, uplinks)",
+    )
+    talk.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="only errors: no startup line, vessel news or fleet summary",
+    )
 
 
 def build_config(args: argparse.Namespace):
     from pathlib import Path
 
-    from gcs.config import ConfigError, GcsConfig, LinkConfig, MissionConfig, TlogConfig, load_config, replace
+    from gcs.config import (
+        ConfigError,
+        GcsConfig,
+        LinkConfig,
+        MissionConfig,
+        TlogConfig,
+        load_config,
+        replace,
+    )
     from gcs.vessel_id import VesselIdError
     from gcs.vessel_id import check as check_vessel
     from planner.mission import BUNDLED_MISSIONS
 
     cfg = load_config(args.config) if args.config else GcsConfig()
+
     def links(flag: str, texts: list[str], kind: str) -> tuple[LinkConfig, ...]:
         try:
             return tuple(LinkConfig.from_arg(t, kind) for t in texts)
@@ -103,7 +216,9 @@ def build_config(args: argparse.Namespace):
     if args.link:
         cfg = replace(cfg, links=links("--link", args.link, "oceano"))
     if args.standard_link:
-        cfg = replace(cfg, links=cfg.links + links("--standard-link", args.standard_link, "standard"))
+        cfg = replace(
+            cfg, links=cfg.links + links("--standard-link", args.standard_link, "standard")
+        )
     if args.fleet:
         cfg = replace(cfg, fleet=args.fleet)
     mesh = cfg.mesh
@@ -114,8 +229,10 @@ def build_config(args: argparse.Namespace):
     from gcs.bus.errors import BusKeyError
     from gcs.bus.keys import check_gcs_name
 
-    for flag, value in (("--name (or [mesh] name)", mesh.name), ("--standby-for (or [mesh] standby_for)",
-                                                                  mesh.standby_for)):
+    for flag, value in (
+        ("--name (or [mesh] name)", mesh.name),
+        ("--standby-for (or [mesh] standby_for)", mesh.standby_for),
+    ):
         try:
             if value is not None:
                 check_gcs_name(value)
@@ -130,7 +247,9 @@ def build_config(args: argparse.Namespace):
     if args.zenoh_listen:
         z = replace(z, listen=tuple(args.zenoh_listen))
     if args.zenoh_connect:
-        z = replace(z, mode="peer", connect=tuple(args.zenoh_connect), listen=tuple(args.zenoh_listen or ()))
+        z = replace(
+            z, mode="peer", connect=tuple(args.zenoh_connect), listen=tuple(args.zenoh_listen or ())
+        )
     if args.cfg:
         z = replace(z, overrides=tuple(args.cfg))
     cfg = replace(cfg, zenoh=z)
@@ -140,8 +259,12 @@ def build_config(args: argparse.Namespace):
         z = replace(z, operators=tuple(args.zenoh_operator))
     if args.zenoh_user:
         z = replace(z, user=args.zenoh_user, password_file=args.zenoh_password_file)
-    for flag, name in (("zenoh_tls_ca", "ca"), ("zenoh_tls_cert", "cert"), ("zenoh_tls_key", "key"),
-                       ("zenoh_mtls", "mtls")):
+    for flag, name in (
+        ("zenoh_tls_ca", "ca"),
+        ("zenoh_tls_cert", "cert"),
+        ("zenoh_tls_key", "key"),
+        ("zenoh_mtls", "mtls"),
+    ):
         if getattr(args, flag):
             z = replace(z, **{name: getattr(args, flag)})
     cfg = replace(cfg, zenoh=z)
@@ -163,7 +286,9 @@ def build_config(args: argparse.Namespace):
         try:
             roster = tuple(check_vessel(int(t)) for t in args.roster.split(",") if t.strip())
         except (ValueError, VesselIdError) as exc:
-            raise ConfigError(f"--roster {args.roster!r}: expected vessel ids like 1,2,1001 ({exc})") from None
+            raise ConfigError(
+                f"--roster {args.roster!r}: expected vessel ids like 1,2,1001 ({exc})"
+            ) from None
         cfg = replace(cfg, admission=replace(cfg.admission, roster=roster))
     if args.geofence:
         if not Path(args.geofence).exists():
@@ -177,14 +302,26 @@ def build_config(args: argparse.Namespace):
         if getattr(args, name):
             cfg = replace(cfg, **{name: getattr(args, name)})
     if args.tlog:  # the path from the flag, the rotation of the file's [tlog]
-        cfg = replace(cfg, tlog=replace(cfg.tlog, path=args.tlog) if isinstance(cfg.tlog, TlogConfig) else args.tlog)
+        cfg = replace(
+            cfg,
+            tlog=replace(cfg.tlog, path=args.tlog)
+            if isinstance(cfg.tlog, TlogConfig)
+            else args.tlog,
+        )
     if args.mavlink_out_key:
         if not Path(args.mavlink_out_key).is_file():
             raise ConfigError(f"--mavlink-out-key {args.mavlink_out_key}: no such file")
         if not cfg.mavlink_outs:
-            raise ConfigError("--mavlink-out-key: no MAVLink out to sign (--mavlink-out URL or [mavlink_out] url)")
-        cfg = replace(cfg, mavlink_out=tuple(o if o.signing_key else replace(o, signing_key=args.mavlink_out_key)
-                                             for o in cfg.mavlink_outs))
+            raise ConfigError(
+                "--mavlink-out-key: no MAVLink out to sign (--mavlink-out URL or [mavlink_out] url)"
+            )
+        cfg = replace(
+            cfg,
+            mavlink_out=tuple(
+                o if o.signing_key else replace(o, signing_key=args.mavlink_out_key)
+                for o in cfg.mavlink_outs
+            ),
+        )
     if args.lost_after is not None:
         if not args.lost_after > 0:
             raise ConfigError(f"--lost-after {args.lost_after}: must be positive")
@@ -193,8 +330,10 @@ def build_config(args: argparse.Namespace):
     for spec in args.mission:
         vid, sep, file = spec.partition(":")
         if not sep or not vid.isdigit() or not (Path(file).exists() or file in BUNDLED_MISSIONS):
-            raise ConfigError(f"--mission {spec!r}: expected VESSEL:FILE with an existing file or a bundled "
-                              f"mission ({', '.join(sorted(BUNDLED_MISSIONS))})")
+            raise ConfigError(
+                f"--mission {spec!r}: expected VESSEL:FILE with an existing file or a bundled "
+                f"mission ({', '.join(sorted(BUNDLED_MISSIONS))})"
+            )
         try:
             missions.append(MissionConfig(check_vessel(int(vid)), file))
         except VesselIdError as exc:
@@ -213,7 +352,9 @@ def _mavlink_outs(texts: list[str]):
         except ConfigError as exc:
             raise ConfigError(f"--mavlink-out: {exc}") from None
         if lc.accept_unsigned:
-            raise ConfigError(f"--mavlink-out {text!r}: accept_unsigned is a link's; an endpoint takes ?network=N")
+            raise ConfigError(
+                f"--mavlink-out {text!r}: accept_unsigned is a link's; an endpoint takes ?network=N"
+            )
         outs.append(MavlinkOutConfig(lc.url, network=lc.network))
     return tuple(outs)
 
@@ -225,8 +366,11 @@ def _mesh(cfg, bus):
     from gcs.bus.mesh import default_name
     from gcs.mesh_role import MeshRole, MeshShell
 
-    role = MeshRole(cfg.mesh.name or default_name(), frozenset(lc.network for lc in cfg.links),
-                    standby_for=cfg.mesh.standby_for)
+    role = MeshRole(
+        cfg.mesh.name or default_name(),
+        frozenset(lc.network for lc in cfg.links),
+        standby_for=cfg.mesh.standby_for,
+    )
     return MeshShell(bus, role)
 
 
@@ -249,8 +393,11 @@ def setup_logging(verbose: bool = False, quiet: bool = False) -> None:
 
     handler = logging.StreamHandler()
     handler.setFormatter(_Words(words.name))
-    logging.basicConfig(level=logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING,
-                        handlers=[handler], force=True)
+    logging.basicConfig(
+        level=logging.ERROR if quiet else logging.INFO if verbose else logging.WARNING,
+        handlers=[handler],
+        force=True,
+    )
     words.setLevel(logging.ERROR if quiet else logging.INFO)
 
 
@@ -272,7 +419,9 @@ def run(args: argparse.Namespace) -> int:
     return asyncio.run(_main(cfg, args.duration, args.summary_out, args.time_scale))
 
 
-async def _main(cfg, duration: float | None, summary_out: str | None, time_scale: float = 1.0) -> int:
+async def _main(
+    cfg, duration: float | None, summary_out: str | None, time_scale: float = 1.0
+) -> int:
     import asyncio
     import contextlib
     import json
@@ -292,28 +441,47 @@ async def _main(cfg, duration: float | None, summary_out: str | None, time_scale
         loop.call_later(duration, stop.set)
     bus_cm = contextlib.nullcontext(None)
     if cfg.zenoh.enabled:
-        from gcs.bus import BusConfig, FleetBus
-
-        from gcs.bus import read_credentials
+        from gcs.bus import BusConfig, FleetBus, read_credentials
 
         z = cfg.zenoh
         try:
             credentials = read_credentials(z.user, z.password_file) if z.user else None
-            bus_cm = FleetBus(BusConfig(fleet=cfg.fleet, mode=z.mode, listen=z.listen, users_file=z.users_file,
-                                        operators=z.operators, connect=z.connect, overrides=z.overrides,
-                                        credentials=credentials, gcs_users=z.gcs_users, tls_ca=z.ca,
-                                        tls_cert=z.cert, tls_key=z.key, tls_mtls=z.mtls,
-                                        logins_per_s=z.logins_per_s, login_burst=z.login_burst,
-                                        login_exempt=z.login_exempt))
+            bus_cm = FleetBus(
+                BusConfig(
+                    fleet=cfg.fleet,
+                    mode=z.mode,
+                    listen=z.listen,
+                    users_file=z.users_file,
+                    operators=z.operators,
+                    connect=z.connect,
+                    overrides=z.overrides,
+                    credentials=credentials,
+                    gcs_users=z.gcs_users,
+                    tls_ca=z.ca,
+                    tls_cert=z.cert,
+                    tls_key=z.key,
+                    tls_mtls=z.mtls,
+                    logins_per_s=z.logins_per_s,
+                    login_burst=z.login_burst,
+                    login_exempt=z.login_exempt,
+                )
+            )
         except GcsError as exc:
             print(f"oceano gcs: {exc}", file=sys.stderr)
             return 2
     try:
         with bus_cm as bus:
             t0 = time.monotonic()
-            service = GcsService(cfg, bus=bus, clock=lambda: t0 + (time.monotonic() - t0) * time_scale,
-                                 time_scale=time_scale, mesh=_mesh(cfg, bus))
-            if cfg.signing_key or cfg.signing_key_dir:  # SIGHUP: read the key files again (oceano keys rotate)
+            service = GcsService(
+                cfg,
+                bus=bus,
+                clock=lambda: t0 + (time.monotonic() - t0) * time_scale,
+                time_scale=time_scale,
+                mesh=_mesh(cfg, bus),
+            )
+            if (
+                cfg.signing_key or cfg.signing_key_dir
+            ):  # SIGHUP: read the key files again (oceano keys rotate)
                 with contextlib.suppress(NotImplementedError, AttributeError):
                     loop.add_signal_handler(signal.SIGHUP, _reload_keys, service, cfg)
             await service.run(stop)

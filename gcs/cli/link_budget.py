@@ -9,12 +9,25 @@ HELP = "bytes on the air per sample and boats per channel, for each telemetry en
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--baud", type=int, default=9600, help="channel rate, bits/s (8N1: baud/10 bytes/s)")
-    parser.add_argument("--rate", type=float, default=5.0, metavar="HZ", help="samples per second per boat")
-    parser.add_argument("--batch", type=int, default=5, metavar="N", help="samples per OCEANO_SAMPLE_BATCH")
-    parser.add_argument("--uplink-reserve", type=float, default=0.15, metavar="FRACTION",
-                        help="share of the channel kept free for the uplink")
-    parser.add_argument("--signed", action="store_true", help="MAVLink 2 signed frames (13 bytes more each)")
+    parser.add_argument(
+        "--baud", type=int, default=9600, help="channel rate, bits/s (8N1: baud/10 bytes/s)"
+    )
+    parser.add_argument(
+        "--rate", type=float, default=5.0, metavar="HZ", help="samples per second per boat"
+    )
+    parser.add_argument(
+        "--batch", type=int, default=5, metavar="N", help="samples per OCEANO_SAMPLE_BATCH"
+    )
+    parser.add_argument(
+        "--uplink-reserve",
+        type=float,
+        default=0.15,
+        metavar="FRACTION",
+        help="share of the channel kept free for the uplink",
+    )
+    parser.add_argument(
+        "--signed", action="store_true", help="MAVLink 2 signed frames (13 bytes more each)"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -26,8 +39,13 @@ def run(args: argparse.Namespace) -> int:
     from dialect.errors import DialectRangeError
 
     try:
-        params = LinkParams(baud=args.baud, rate_hz=args.rate, batch_len=args.batch,
-                            uplink_reserve=args.uplink_reserve, signed=args.signed)
+        params = LinkParams(
+            baud=args.baud,
+            rate_hz=args.rate,
+            batch_len=args.batch,
+            uplink_reserve=args.uplink_reserve,
+            signed=args.signed,
+        )
     except DialectRangeError as exc:
         print(f"oceano link-budget: {exc}", file=sys.stderr)
         return 2

@@ -20,12 +20,22 @@ HELP = "pymavlink's mavlogdump.py (or --tool mavgraph) on a tlog, decoding the o
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--tool", default="mavlogdump", choices=("mavlogdump", "mavgraph"),
-                        help="the pymavlink tool to run (default mavlogdump)")
-    parser.add_argument("log", help="a .tlog (oceano gcs --tlog, or any MAVLink tlog); a rotated log's index, "
-                                    "base name or folder")
-    parser.add_argument("options", nargs=argparse.REMAINDER,
-                        help="the tool's own options (mavlogdump: --types, --format, ...; mavgraph: fields)")
+    parser.add_argument(
+        "--tool",
+        default="mavlogdump",
+        choices=("mavlogdump", "mavgraph"),
+        help="the pymavlink tool to run (default mavlogdump)",
+    )
+    parser.add_argument(
+        "log",
+        help="a .tlog (oceano gcs --tlog, or any MAVLink tlog); a rotated log's index, "
+        "base name or folder",
+    )
+    parser.add_argument(
+        "options",
+        nargs=argparse.REMAINDER,
+        help="the tool's own options (mavlogdump: --types, --format, ...; mavgraph: fields)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

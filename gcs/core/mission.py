@@ -73,4 +73,4 @@ def mission_type(kind: str) -> type[MissionUplink]:
     return PathUplink if kind == "oceano" else StandardMission
 
 
-__all__ = ["MissionSettings", "MissionUplink", "UPLINK_COUNTERS", "mission_type"]
+__all__ = ["UPLINK_COUNTERS", "MissionSettings", "MissionUplink", "mission_type"]

@@ -35,31 +35,53 @@ def check_extent(vid: int, wps: np.ndarray, spacing_m: float, closed: bool, c: C
     never longer than the corner it cuts by more than a few metres).
     """
     if wps.ndim != 2 or wps.shape[1] != 2 or not np.all(np.isfinite(wps)):
-        raise CommandError(f"vessel {vid}: waypoints: expected finite [[x_m, y_m], ...]", "assign", "waypoints")
+        raise CommandError(
+            f"vessel {vid}: waypoints: expected finite [[x_m, y_m], ...]", "assign", "waypoints"
+        )
     far = np.abs(wps).max(initial=0.0)
     if far > MAX_OFFSET_M:
         i = int(np.argmax(np.abs(wps).max(axis=1)))
-        raise CommandError(f"vessel {vid}: waypoint {i} at ({wps[i, 0]:.0f}, {wps[i, 1]:.0f}) m: the dialect codes "
-                           f"positions within {MAX_OFFSET_M:g} m of the origin", "assign", "waypoints")
+        raise CommandError(
+            f"vessel {vid}: waypoint {i} at ({wps[i, 0]:.0f}, {wps[i, 1]:.0f}) m: the dialect codes "
+            f"positions within {MAX_OFFSET_M:g} m of the origin",
+            "assign",
+            "waypoints",
+        )
     legs = np.vstack((wps, wps[:1])) if closed else wps
     length = float(np.hypot(*np.diff(legs, axis=0).T).sum()) if len(legs) > 1 else 0.0
     if length > c.max_path_m:
-        raise CommandError(f"vessel {vid}: path of {length / 1000:.1f} km: at most {c.max_path_m / 1000:g} km "
-                           "(limits.max_path_m)", "assign", "waypoints")
+        raise CommandError(
+            f"vessel {vid}: path of {length / 1000:.1f} km: at most {c.max_path_m / 1000:g} km "
+            "(limits.max_path_m)",
+            "assign",
+            "waypoints",
+        )
     if length / spacing_m > c.max_points:
-        raise CommandError(f"vessel {vid}: {length:.0f} m at {spacing_m:g} m spacing is {length / spacing_m:.0f} "
-                           f"sub-waypoints: at most {c.max_points} (limits.max_points)", "assign", "waypoints")
+        raise CommandError(
+            f"vessel {vid}: {length:.0f} m at {spacing_m:g} m spacing is {length / spacing_m:.0f} "
+            f"sub-waypoints: at most {c.max_points} (limits.max_points)",
+            "assign",
+            "waypoints",
+        )
 
 
 def check_path(vid: int, path, c: CoreConfig, geofence=None) -> None:
     """The planned path: inside the dialect's range, under the point limit, inside the fences."""
     if len(path.x_m) > c.max_points:
-        raise CommandError(f"vessel {vid}: {len(path.x_m)} sub-waypoints: at most {c.max_points} "
-                           "(limits.max_points)", "assign", "waypoints")
+        raise CommandError(
+            f"vessel {vid}: {len(path.x_m)} sub-waypoints: at most {c.max_points} "
+            "(limits.max_points)",
+            "assign",
+            "waypoints",
+        )
     far = float(max(np.abs(path.x_m).max(initial=0.0), np.abs(path.y_m).max(initial=0.0)))
     if far > MAX_POSITION_M:
-        raise CommandError(f"vessel {vid}: the planned path reaches {far:.0f} m from the origin: the dialect codes "
-                           f"at most {MAX_POSITION_M:g} m", "assign", "waypoints")
+        raise CommandError(
+            f"vessel {vid}: the planned path reaches {far:.0f} m from the origin: the dialect codes "
+            f"at most {MAX_POSITION_M:g} m",
+            "assign",
+            "waypoints",
+        )
     from planner import check_geofence
 
     for fence in (geofence, c.geofence):
@@ -89,9 +111,14 @@ def join(v: Vessel, waypoints: np.ndarray, join_distance_m: float) -> np.ndarray
     return np.vstack((here, waypoints))
 
 
-def plan_from_pose(v: Vessel, waypoints: np.ndarray, limits: VehicleLimits, spacing_m: float,
-                   closed: bool = False, check: Callable[[PlannedPath], None] | None = None
-                   ) -> tuple[PlannedPath, str | None]:
+def plan_from_pose(
+    v: Vessel,
+    waypoints: np.ndarray,
+    limits: VehicleLimits,
+    spacing_m: float,
+    closed: bool = False,
+    check: Callable[[PlannedPath], None] | None = None,
+) -> tuple[PlannedPath, str | None]:
     """Plan ``waypoints`` (the first where the vessel is: :func:`join`) leaving the way it points.
 
     A path that began on another heading than the boat's asks it to turn on the spot; it
@@ -114,8 +141,14 @@ def plan_from_pose(v: Vessel, waypoints: np.ndarray, limits: VehicleLimits, spac
         From ``check``, on the path as given.
     """
     f, note = v.fused, None
-    if (f is not None and not closed and waypoints.ndim == 2 and len(waypoints) >= 2
-            and np.isfinite(f.heading_rad) and f.sigma_heading_rad <= START_HEADING_SIGMA_RAD):
+    if (
+        f is not None
+        and not closed
+        and waypoints.ndim == 2
+        and len(waypoints) >= 2
+        and np.isfinite(f.heading_rad)
+        and f.sigma_heading_rad <= START_HEADING_SIGMA_RAD
+    ):
         posed = start_from_pose(waypoints, float(f.heading_rad), limits)
         if len(posed) > len(waypoints):
             try:
@@ -131,35 +164,62 @@ def plan_from_pose(v: Vessel, waypoints: np.ndarray, limits: VehicleLimits, spac
     return path, note
 
 
-def plan_waypoints(v: Vessel, waypoints_xy_m: np.ndarray, c: CoreConfig, *, closed: bool = False,
-                   limits: VehicleLimits | None = None, spacing_m: float | None = None, geofence=None,
-                   what: str = "mission", field: str = "waypoints") -> tuple[PlannedPath, str | None]:
+def plan_waypoints(
+    v: Vessel,
+    waypoints_xy_m: np.ndarray,
+    c: CoreConfig,
+    *,
+    closed: bool = False,
+    limits: VehicleLimits | None = None,
+    spacing_m: float | None = None,
+    geofence=None,
+    what: str = "mission",
+    field: str = "waypoints",
+) -> tuple[PlannedPath, str | None]:
     """Plan ``waypoints_xy_m`` (local ENU, m) for ``v`` from its pose, every check applied:
     the path and its notice, or a CommandError naming ``what`` and the verb's ``field``."""
     spacing = spacing_m or c.spacing_m
     wps = join(v, np.asarray(waypoints_xy_m, float), c.join_distance_m)
     check_extent(v.vid, wps, spacing, closed, c)
     try:
-        return plan_from_pose(v, wps, limits or c.limits, spacing, closed,
-                              lambda p: check_path(v.vid, p, c, geofence))
+        return plan_from_pose(
+            v, wps, limits or c.limits, spacing, closed, lambda p: check_path(v.vid, p, c, geofence)
+        )
     except PlannerError as exc:
-        raise CommandError(f"vessel {v.vid}: {what} cannot be flown: {exc}", "assign", field) from exc
+        raise CommandError(
+            f"vessel {v.vid}: {what} cannot be flown: {exc}", "assign", field
+        ) from exc
 
 
-def plan_mission(v: Vessel, mission, name: str, c: CoreConfig,
-                 offset_m: tuple[float, float] = (0.0, 0.0)) -> tuple[PlannedPath, str | None]:
+def plan_mission(
+    v: Vessel, mission, name: str, c: CoreConfig, offset_m: tuple[float, float] = (0.0, 0.0)
+) -> tuple[PlannedPath, str | None]:
     """Plan a loaded :class:`planner.Mission` for ``v`` in the fleet's local frame (moved by
     ``offset_m``, m); the mission's own water bounds it when it is drawn in the fleet's frame."""
     from planner import to_geodetic, to_local
 
-    lat, lon = to_geodetic(mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin)
+    lat, lon = to_geodetic(
+        mission.waypoints_xy_m[:, 0], mission.waypoints_xy_m[:, 1], mission.origin
+    )
     x, y = to_local(lat, lon, c.origin)
     fence = None
-    if mission.geofence is not None and offset_m == (0.0, 0.0) and same_frame(mission.origin, c.origin):
+    if (
+        mission.geofence is not None
+        and offset_m == (0.0, 0.0)
+        and same_frame(mission.origin, c.origin)
+    ):
         fence = mission.geofence  # the mission's own water, when it is in the fleet's frame
-    return plan_waypoints(v, np.column_stack((x, y)) + np.asarray(offset_m, float), c, closed=mission.closed,
-                          limits=mission.limits, spacing_m=c.spacing_m, geofence=fence,
-                          what=f"mission {name}", field="mission")
+    return plan_waypoints(
+        v,
+        np.column_stack((x, y)) + np.asarray(offset_m, float),
+        c,
+        closed=mission.closed,
+        limits=mission.limits,
+        spacing_m=c.spacing_m,
+        geofence=fence,
+        what=f"mission {name}",
+        field="mission",
+    )
 
 
 def wire_points(path) -> np.ndarray:
@@ -172,5 +232,13 @@ def wire_points(path) -> np.ndarray:
     return points
 
 
-__all__ = ["MAX_POSITION_M", "START_HEADING_SIGMA_RAD", "check_extent", "check_path", "join", "plan_from_pose",
-           "same_frame", "wire_points"]
+__all__ = [
+    "MAX_POSITION_M",
+    "START_HEADING_SIGMA_RAD",
+    "check_extent",
+    "check_path",
+    "join",
+    "plan_from_pose",
+    "same_frame",
+    "wire_points",
+]

@@ -77,8 +77,12 @@ class Replanning:
         if self.config.standard_bytes_per_s is None:
             from dialect.budget import LinkParams, standard_boat
 
-            self.config = replace(self.config, standard_bytes_per_s=standard_boat(
-                LinkParams(baud=self.config.baud), self.standard_rates_hz).bytes_per_boat_s)
+            self.config = replace(
+                self.config,
+                standard_bytes_per_s=standard_boat(
+                    LinkParams(baud=self.config.baud), self.standard_rates_hz
+                ).bytes_per_boat_s,
+            )
         return self.config.standard_bytes_per_s
 
     def _traffic(self, now_s: float, network: int | None = None) -> dict[int, list[VesselTraffic]]:
@@ -89,11 +93,15 @@ class Replanning:
         records = self.registry.vessels
         vids = records if network is None else self.channel(network).members
         # (a vessel restored before the first tick keeps its slot: its silence has not begun)
-        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep or v in self.registry.restored):
+        for vid in sorted(
+            v for v in vids if now_s - records[v].last_seen_s <= keep or v in self.registry.restored
+        ):
             net, sysid = divmod(vid, STRIDE)
             v = self.vessels.get(vid)
             if v is not None and not v.oceano:
-                out.setdefault(net, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
+                out.setdefault(net, []).append(
+                    VesselTraffic(sysid, "standard", self.standard_bytes_per_s)
+                )
             else:
                 out.setdefault(net, []).append(VesselTraffic(sysid))
         return out
@@ -103,30 +111,50 @@ class Replanning:
 
     def _network_signs(self, network: int, active: list[VesselTraffic]) -> bool:
         """One slot length for every vessel of the network: signed if any of them signs."""
-        return any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
-                                                       for t in active if t.kind == "oceano"))
+        return any(
+            v is not None and v.signs
+            for v in (
+                self.vessels.get(network * STRIDE + t.sysid) for t in active if t.kind == "oceano"
+            )
+        )
 
     def _plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
         """The plan of ``network`` for these vessels at the configured rate (raises LinkPlanError)."""
         c = self.config
-        return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
-                            uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
-                            plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
-                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
-                            join_minislot_s=self.join_minislot_s(network))
+        return plan_channel(
+            active,
+            baud=c.baud,
+            rate_hz=c.rate_hz,
+            cycle_s=c.cycle_s,
+            uplink_reserve=c.uplink_reserve,
+            signed=self._network_signs(network, active),
+            plan_id=plan_id,
+            guard_s=c.guard_s,
+            steps=self._steps,
+            encoding=c.encoding,
+            order=[s.sysid for s in self.channel(network).plan.slots]
+            if self.channel(network).plan
+            else (),
+            join_minislot_s=self.join_minislot_s(network),
+        )
 
     def _follow_cycle(self) -> None:
         """The lost timeout follows the longest cycle (a vessel speaks once a cycle)."""
         if self.plans:
-            self.registry.lost_after_s = lost_timeout_s(self.config.lost_after_s, self.config.cycle_s,
-                                                        max(p.cycle_s for p in self.plans.values()))
+            self.registry.lost_after_s = lost_timeout_s(
+                self.config.lost_after_s,
+                self.config.cycle_s,
+                max(p.cycle_s for p in self.plans.values()),
+            )
 
     def join_minislot_s(self, network: int) -> float:
         """A join window's minislot on ``network`` (s): the configured one, and the airtime of a
         signature where the GCS signs (its boats' requests are signed then, 13 B longer)."""
         c = self.config
         signed = c.join_minislot_s > 0 and self.channel(network).encoder.signing_key is not None
-        return c.join_minislot_s + (round(SIGNATURE_BYTES * BITS_PER_BYTE_8N1 / c.baud + 0.0005, 3) if signed else 0.0)
+        return c.join_minislot_s + (
+            round(SIGNATURE_BYTES * BITS_PER_BYTE_8N1 / c.baud + 0.0005, 3) if signed else 0.0
+        )
 
     def _replan(self, now_s: float, network: int) -> list[Action]:
         active = self._traffic(now_s, network).get(network, [])
@@ -141,7 +169,9 @@ class Replanning:
         # join windows for a while: one that hears us but is not heard keeps its slot otherwise,
         # and sends into the vessel that holds it now.
         before = {s.sysid for s in ch.plan.slots} if ch.plan is not None else set()
-        ch.release([s for s in before if plan.slot_of(s) is None], [s.sysid for s in plan.slots], now_s)
+        ch.release(
+            [s for s in before if plan.slot_of(s) is None], [s.sysid for s in plan.slots], now_s
+        )
         ch.install(plan, now_s)
         self.dirty_channels.add(network)
         self._follow_cycle()
@@ -152,8 +182,13 @@ class Replanning:
             else:
                 self._queue_plan(v)
         std = len(active) - len(plan.slots)
-        return [Notice("info", f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
-                               + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
-                               + f", {plan.rate_hz:g} Hz, "
-                               f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
-                               + (f" ({'; '.join(plan.notes)})" if plan.notes else ""))]
+        return [
+            Notice(
+                "info",
+                f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
+                + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
+                + f", {plan.rate_hz:g} Hz, "
+                f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"
+                + (f" ({'; '.join(plan.notes)})" if plan.notes else ""),
+            )
+        ]

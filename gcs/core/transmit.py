@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 
 from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from ..registry import Registry
@@ -33,7 +33,9 @@ JOIN_FRAME_BYTES = 20
 SHORT_FRAME_S = 0.05
 FAST_PLAN_TRIES = 3  # a link plan goes again each cycle until acknowledged, this many times
 MAX_PLAN_RUN = 32  # slots one OCEANO_LINK_PLAN for several vessels can place (its slot_order)
-FOR_MANY_BYTES = 2 + MAX_PLAN_RUN  # OCEANO_LINK_PLAN's slot_step_ms and slot_order: only a plan for several fills them
+FOR_MANY_BYTES = (
+    2 + MAX_PLAN_RUN
+)  # OCEANO_LINK_PLAN's slot_step_ms and slot_order: only a plan for several fills them
 
 
 @dataclass(frozen=True)
@@ -47,7 +49,9 @@ class JoinSettings:
 class Transmitter:
     """Builds each cycle's frames for one GCS; its collaborators are given, never reached for."""
 
-    def __init__(self, registry: Registry, keys: FleetKeys, timing: UplinkTiming, stats: dict) -> None:
+    def __init__(
+        self, registry: Registry, keys: FleetKeys, timing: UplinkTiming, stats: dict
+    ) -> None:
         self.registry = registry
         self.keys = keys
         self.timing = timing
@@ -62,8 +66,15 @@ class Transmitter:
         """Send our mission origin until the vessel acknowledges it."""
         if any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup):
             return
-        v.setup.append(Acked(dm.Origin(origin.lat_deg, origin.lon_deg, origin.alt_m, v.sysid, dm.VESSEL_COMPONENT_ID),
-                             mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0))
+        v.setup.append(
+            Acked(
+                dm.Origin(
+                    origin.lat_deg, origin.lon_deg, origin.alt_m, v.sysid, dm.VESSEL_COMPONENT_ID
+                ),
+                mav.MAVLINK_MSG_ID_OCEANO_ORIGIN,
+                0,
+            )
+        )
 
     @staticmethod
     def queue_plan(v: Vessel, plan: ChannelPlan | None) -> None:
@@ -71,11 +82,14 @@ class Transmitter:
         if plan is None or plan.slot_of(v.sysid) is None:
             return
         v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
-        v.setup.append(Acked(plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id))
+        v.setup.append(
+            Acked(plan.message_for(v.sysid), mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, plan.plan_id)
+        )
 
     # ---------------------------------------------------------------- cycle
-    def cycle(self, now_s: float, ch: Channel, vessels: list[Vessel], join: JoinSettings = JoinSettings()
-              ) -> list[Action]:
+    def cycle(
+        self, now_s: float, ch: Channel, vessels: list[Vessel], join: JoinSettings = JoinSettings()
+    ) -> list[Action]:
         """The beacon, the join window and the uplink of one cycle of ``ch``; ``vessels``: its oceano
         vessels heard."""
         if ch.network in self.fenced:
@@ -87,8 +101,14 @@ class Transmitter:
         # The beacon's custom_mode (a GCS has no mode) carries the cycle in force (ms): a boat
         # whose plan has another cycle holds a slot that no longer exists and stops using it
         # (when the cycle changes, every slot moves).
-        heartbeat = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0,
-                                                  min(0xFFFFFFFF, round(plan.cycle_s * 1000)), mav.MAV_STATE_ACTIVE, 3)
+        heartbeat = mav.MAVLink_heartbeat_message(
+            mav.MAV_TYPE_GCS,
+            mav.MAV_AUTOPILOT_INVALID,
+            0,
+            min(0xFFFFFFFF, round(plan.cycle_s * 1000)),
+            mav.MAV_STATE_ACTIVE,
+            3,
+        )
         budget = plan.uplink_bytes_per_cycle
         self.stats["beacons"] += 1
         if self.keys.beacon_per_vessel:
@@ -106,10 +126,21 @@ class Transmitter:
             for link, addr in dests:
                 actions.append(Send(link, addr, beacon))
             # Vessels heard without a slot, or with one not yet confirmed: where to ask, who is in.
-            joining = [v.sysid for v in vessels if plan.slot_of(v.sysid) is not None and v.plan_id_acked != plan.plan_id]
+            joining = [
+                v.sysid
+                for v in vessels
+                if plan.slot_of(v.sysid) is not None and v.plan_id_acked != plan.plan_id
+            ]
             unplanned = any(plan.slot_of(v.sysid) is None for v in vessels)
-            offer = join_window(plan, ch.cycles, joining, unplanned, join.minislot_s, join.every_cycles,
-                                ch.released_ids(now_s))
+            offer = join_window(
+                plan,
+                ch.cycles,
+                joining,
+                unplanned,
+                join.minislot_s,
+                join.every_cycles,
+                ch.released_ids(now_s),
+            )
             taken = int(offer.uplink_taken_s * plan.bytes_per_s) if offer is not None else 0
             if offer is not None and self._window_bytes(offer.window) + sig + taken <= budget:
                 frame = ch.encoder.encode(offer.window)
@@ -147,8 +178,15 @@ class Transmitter:
         """An OCEANO_JOIN_WINDOW's frame, unsigned (MAVLink 2 trims the trailing zeros of its lists)."""
         return JOIN_FRAME_BYTES + (MAX_JOINED + len(w.released) if w.released else len(w.joined))
 
-    def _plan_for_many(self, now_s: float, ch: Channel, vessels: list[Vessel], budget: int,
-                       dests: list[tuple[str, object]], actions: list[Action]) -> int:
+    def _plan_for_many(
+        self,
+        now_s: float,
+        ch: Channel,
+        vessels: list[Vessel],
+        budget: int,
+        dests: list[tuple[str, object]],
+        actions: list[Action],
+    ) -> int:
         """The link plans due to go, as one frame when two or more are (a fleet that joins): a frame
         each took the 12 boats' plans two a cycle, 5 s for 10 of them. Each vessel still
         acknowledges its own, and what is not acknowledged goes again. Returns the budget left."""
@@ -158,15 +196,26 @@ class Transmitter:
         for v in vessels:
             if v.sysid not in index or self.keys.key_for(v.vid) != ch.encoder.signing_key:
                 continue  # a vessel that holds a key of its own gets its plan signed with it
-            item = next((i for i in v.setup if i.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN), None)
-            if item is not None and item.ref == plan.plan_id and now_s - item.sent_at >= self._wait(item, plan.cycle_s):
+            item = next(
+                (i for i in v.setup if i.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN), None
+            )
+            if (
+                item is not None
+                and item.ref == plan.plan_id
+                and now_s - item.sent_at >= self._wait(item, plan.cycle_s)
+            ):
                 due[v.sysid] = item
         if len(due) < 2:
             return budget
         first = min(index[s] for s in due)
         picked = [s for s in due if index[s] - first < MAX_PLAN_RUN]
         span = max(index[s] for s in picked) - first + 1
-        size = ch.encoder.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN) - FOR_MANY_BYTES + 2 + span
+        size = (
+            ch.encoder.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN)
+            - FOR_MANY_BYTES
+            + 2
+            + span
+        )
         if len(picked) < 2 or size > budget:
             return budget
         frame = ch.encoder.encode(plan.message_for_many(picked))
@@ -206,7 +255,9 @@ class Transmitter:
         cycle, encoder, key = plan.cycle_s, ch.encoder, self.keys.key_for(v.vid)
         for item in v.setup:
             if now_s - item.sent_at >= self._wait(item, cycle):
-                extra = SIGNATURE_BYTES if key is not None and encoder.signing_key is None else 0  # its own key
+                extra = (
+                    SIGNATURE_BYTES if key is not None and encoder.signing_key is None else 0
+                )  # its own key
                 if item.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
                     extra -= FOR_MANY_BYTES  # a vessel's own plan leaves them empty (and MAVLink 2 trims them)
                 if encoder.max_frame_len(item.msgid) + extra > budget:
@@ -227,14 +278,22 @@ class Transmitter:
             if events:
                 return None, events
         origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
-        if v.path is not None and not origin_pending:  # local points mean nothing without our origin
+        if (
+            v.path is not None and not origin_pending
+        ):  # local points mean nothing without our origin
             # A window longer than what is left of the GCS slot would run into the first vessel's.
-            fit = (budget - WINDOW_OVERHEAD_BYTES - (SIGNATURE_BYTES if key is not None else 0)) // WINDOW_POINT_BYTES
+            fit = (
+                budget - WINDOW_OVERHEAD_BYTES - (SIGNATURE_BYTES if key is not None else 0)
+            ) // WINDOW_POINT_BYTES
             if fit < MIN_WINDOW_POINTS:
                 return None, []
-            if v.fused is not None and not v.path.windows_acked:  # the boat may be past its start by now
+            if (
+                v.fused is not None and not v.path.windows_acked
+            ):  # the boat may be past its start by now
                 v.path.start_near(float(v.fused.x_m), float(v.fused.y_m))
-            window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s, fit)  # an oceano PathUplink
+            window, events = v.path.next_frame(
+                now_s, cycle, 128 / plan.bytes_per_s, fit
+            )  # an oceano PathUplink
             if window is not None:
                 return encoder.encode(window, key=key), events
             return None, events

@@ -50,8 +50,9 @@ def parse_url(url: str) -> LinkUrl:
         except ValueError:
             raise LinkUrlError(f"link URL {url!r}: port {port_text!r} is not a number") from None
         if not 0 <= port <= 65535 or (scheme not in _LISTENING and port == 0):
-            raise LinkUrlError(f"link URL {url!r}: port {port} outside "
-                               f"[{0 if scheme in _LISTENING else 1}, 65535]")
+            raise LinkUrlError(
+                f"link URL {url!r}: port {port} outside [{0 if scheme in _LISTENING else 1}, 65535]"
+            )
         host = host.strip("[]") or ("0.0.0.0" if scheme in _LISTENING else "127.0.0.1")
         return LinkUrl(scheme, host=host, port=port)
     if scheme == "serial":

@@ -14,4 +14,12 @@ from .fleet import CoreFleet
 from .signing import ProxySigning
 from .telemetry import VesselView
 
-__all__ = ["CoreFleet", "Datagram", "Fleet", "ProxyCore", "ProxySigning", "ProxyStats", "VesselView"]
+__all__ = [
+    "CoreFleet",
+    "Datagram",
+    "Fleet",
+    "ProxyCore",
+    "ProxySigning",
+    "ProxyStats",
+    "VesselView",
+]

@@ -13,11 +13,10 @@ import asyncio
 import time
 from collections.abc import Callable
 
+from gcs.link.urls import LinkUrl, LinkUrlError, parse_url
 from simulator.errors import RelayError
 from simulator.radio import BOATS, GCS, RadioChannel, RadioParams
 from simulator.radio_relay import Address, RelayCore
-
-from gcs.link.urls import LinkUrl, LinkUrlError, parse_url
 
 
 class Endpoint(LinkUrl):
@@ -29,7 +28,9 @@ class Endpoint(LinkUrl):
         try:
             link = parse_url(url)
         except LinkUrlError as exc:
-            raise RelayError(f"{exc} (a relay side is udpin:HOST:PORT or udpout:HOST:PORT)") from None
+            raise RelayError(
+                f"{exc} (a relay side is udpin:HOST:PORT or udpout:HOST:PORT)"
+            ) from None
         if link.scheme not in ("udpin", "udpout"):
             raise RelayError(f"endpoint {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
         return cls(link.scheme, link.host, link.port)
@@ -41,22 +42,28 @@ class _Side(asyncio.DatagramProtocol):
         self.on_datagram = on_datagram
         self.transport: asyncio.DatagramTransport | None = None
 
-    def connection_made(self, transport) -> None:  # type: ignore[override]
+    def connection_made(self, transport) -> None:
         self.transport = transport
 
-    def datagram_received(self, data: bytes, addr) -> None:  # type: ignore[override]
+    def datagram_received(self, data: bytes, addr) -> None:
         self.on_datagram(self.side, (addr[0], addr[1]), data)
 
-    def error_received(self, exc: Exception) -> None:  # type: ignore[override]
+    def error_received(self, exc: Exception) -> None:
         # ICMP port-unreachable from a peer that is not up yet: a radio would not notice.
         pass
 
 
-async def _open(loop: asyncio.AbstractEventLoop, ep: Endpoint, side: str, cb) -> tuple[asyncio.DatagramTransport, _Side]:
+async def _open(
+    loop: asyncio.AbstractEventLoop, ep: Endpoint, side: str, cb
+) -> tuple[asyncio.DatagramTransport, _Side]:
     try:
         if ep.scheme == "udpin":
-            return await loop.create_datagram_endpoint(lambda: _Side(side, cb), local_addr=(ep.host, ep.port))
-        return await loop.create_datagram_endpoint(lambda: _Side(side, cb), local_addr=("0.0.0.0", 0))
+            return await loop.create_datagram_endpoint(
+                lambda: _Side(side, cb), local_addr=(ep.host, ep.port)
+            )
+        return await loop.create_datagram_endpoint(
+            lambda: _Side(side, cb), local_addr=("0.0.0.0", 0)
+        )
     except OSError as exc:
         raise RelayError(f"{side} side {ep.scheme}:{ep.host}:{ep.port}: {exc}") from exc
 
@@ -111,7 +118,9 @@ async def serve(
     stop = asyncio.Event() if stop is None else stop
     try:
         if on_ready is not None:
-            on_ready({BOATS: tb.get_extra_info("sockname")[:2], GCS: tg.get_extra_info("sockname")[:2]})
+            on_ready(
+                {BOATS: tb.get_extra_info("sockname")[:2], GCS: tg.get_extra_info("sockname")[:2]}
+            )
         stop_task = asyncio.ensure_future(stop.wait())
         while not stop.is_set():
             for side, addr, data in core.poll(wall() - t0):
@@ -120,8 +129,9 @@ async def serve(
             timeout = None if nxt is None else max(0.0, nxt - (wall() - t0))
             wake.clear()
             wake_task = asyncio.ensure_future(wake.wait())
-            await asyncio.wait({wake_task, stop_task}, timeout=timeout,
-                               return_when=asyncio.FIRST_COMPLETED)
+            await asyncio.wait(
+                {wake_task, stop_task}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
+            )
             wake_task.cancel()
         stop_task.cancel()
     finally:

@@ -20,9 +20,8 @@ from dataclasses import dataclass, field
 
 from dialect.messages import VesselSample
 from dialect.modes import RoverMode
-from planner import GeoOrigin, to_local
-
 from gcs.link.urls import parse_url
+from planner import GeoOrigin, to_local
 
 from .errors import StandardError, StandardTimeout
 from .mission import StandardMission, mission_items
@@ -36,12 +35,25 @@ MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_RESULT_ACCEPTED = 0
 #: Message ids of the streams the GCS sets (SET_MESSAGE_INTERVAL takes ids, not names).
-STREAM_IDS = {"GLOBAL_POSITION_INT": 33, "ATTITUDE": 30, "VFR_HUD": 74, "GPS_RAW_INT": 24, "SYS_STATUS": 1,
-              "MISSION_CURRENT": 42, "SCALED_IMU": 26, "HIGHRES_IMU": 105}
+STREAM_IDS = {
+    "GLOBAL_POSITION_INT": 33,
+    "ATTITUDE": 30,
+    "VFR_HUD": 74,
+    "GPS_RAW_INT": 24,
+    "SYS_STATUS": 1,
+    "MISSION_CURRENT": 42,
+    "SCALED_IMU": 26,
+    "HIGHRES_IMU": 105,
+}
 
 
-def link_timeout_s(items: int, bytes_per_s: float = 960.0, base_s: float = 1.5, per_item_s: float = 0.25,
-                   retries: int = 5) -> float:
+def link_timeout_s(
+    items: int,
+    bytes_per_s: float = 960.0,
+    base_s: float = 1.5,
+    per_item_s: float = 0.25,
+    retries: int = 5,
+) -> float:
     """Wall time to allow for an exchange of ``items`` mission items over a slow link.
 
     The MAVLink mission protocol's 1.5 s acknowledgement and 250 ms per item, each stretched
@@ -119,7 +131,9 @@ class VesselIO:
     bytes_per_s: float = 960.0
     ops: dict[int, asyncio.Queue] = field(default_factory=dict)
     timeout_s: float = 1.5  # MAVSDK's wait for each answer (wall s): transfer_timeout_s()
-    raw_fix: Callable[[int, float, float, float], None] | None = None  # sysid, t_s, x_m, y_m (GPS_RAW_INT)
+    raw_fix: Callable[[int, float, float, float], None] | None = (
+        None  # sysid, t_s, x_m, y_m (GPS_RAW_INT)
+    )
 
 
 class StandardVessel:
@@ -136,11 +150,19 @@ class StandardVessel:
         self.heartbeat: dict = {}
         self.ops: asyncio.Queue = io.ops.setdefault(sysid, asyncio.Queue())
         self.ready = asyncio.Event()  # the first mission window is on the boat
-        self.stats = {"messages": 0, "uploads": 0, "upload_failures": 0, "commands": 0, "command_failures": 0}
+        self.stats = {
+            "messages": 0,
+            "uploads": 0,
+            "upload_failures": 0,
+            "commands": 0,
+            "command_failures": 0,
+        }
 
     async def run(self) -> None:
-        tasks = [asyncio.ensure_future(c) for c in (self._telemetry(), self._rates(), self._missions(),
-                                                      self._commands())]
+        tasks = [
+            asyncio.ensure_future(c)
+            for c in (self._telemetry(), self._rates(), self._missions(), self._commands())
+        ]
         try:
             await asyncio.gather(*tasks)
         finally:
@@ -168,13 +190,19 @@ class StandardVessel:
 
     def _on_message(self, name: str, f: dict) -> None:
         if name == "HEARTBEAT":
-            self.heartbeat = {"mode": int(f["custom_mode"]), "armed": bool(int(f["base_mode"]) & 128),
-                              "system_status": int(f["system_status"]), "mav_type": int(f["type"])}
+            self.heartbeat = {
+                "mode": int(f["custom_mode"]),
+                "armed": bool(int(f["base_mode"]) & 128),
+                "system_status": int(f["system_status"]),
+                "mav_type": int(f["type"]),
+            }
             self.io.samples(self.sysid, [], self.heartbeat)
             return
         m = self.io.mission(self.sysid)
         if name == "MISSION_CURRENT" and m is not None:
-            if m.on_current(int(f["seq"]), int(f["mission_state"]) if "mission_state" in f else None):
+            if m.on_current(
+                int(f["seq"]), int(f["mission_state"]) if "mission_state" in f else None
+            ):
                 self.io.progress(self.sysid)
             return
         if name == "MISSION_ITEM_REACHED" and m is not None:
@@ -192,8 +220,9 @@ class StandardVessel:
         if sample is not None:
             self.io.samples(self.sysid, [sample], self.heartbeat)
 
-    async def command_long(self, command: int, *params: float, timeout_s: float | None = None,
-                           attempts: int = 3) -> None:
+    async def command_long(
+        self, command: int, *params: float, timeout_s: float | None = None, attempts: int = 3
+    ) -> None:
         """:meth:`command_once`, again after a timeout (MAVSDK's own retries are few and short)."""
         for k in range(attempts):
             try:
@@ -205,37 +234,52 @@ class StandardVessel:
                 if "TIMEOUT" not in str(exc) or k == attempts - 1:
                     raise
 
-    async def command_once(self, command: int, *params: float, timeout_s: float | None = None) -> None:
+    async def command_once(
+        self, command: int, *params: float, timeout_s: float | None = None
+    ) -> None:
         """COMMAND_LONG through MAVSDK (retried by MAVSDK); raises :class:`StandardError` unless accepted."""
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
         from mavsdk.exceptions import MavsdkError
 
         p = list(params) + [0.0] * (7 - len(params))
-        fields = {"target_system": self.sysid, "target_component": 1, "command": command, "confirmation": 0,
-                  **{f"param{i + 1}": float(v) for i, v in enumerate(p)}}
+        fields = {
+            "target_system": self.sysid,
+            "target_component": 1,
+            "command": command,
+            "confirmation": 0,
+            **{f"param{i + 1}": float(v) for i, v in enumerate(p)},
+        }
         msg = MavlinkMessage("COMMAND_LONG", 0, 0, self.sysid, 1, json.dumps(fields))
         self.stats["commands"] += 1
         timeout = timeout_s or link_timeout_s(1, self.io.bytes_per_s)
         try:
             ack = await asyncio.wait_for(self.direct.send_command(msg), timeout)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             self.stats["command_failures"] += 1
-            raise StandardTimeout(f"vessel {self.sysid}: command {command} unanswered after {timeout:.1f} s") from None
+            raise StandardTimeout(
+                f"vessel {self.sysid}: command {command} unanswered after {timeout:.1f} s"
+            ) from None
         except MavsdkError as exc:
             self.stats["command_failures"] += 1
             raise StandardError(f"vessel {self.sysid}: command {command}: {exc}") from exc
         result = json.loads(ack.fields_json).get("result", -1) if ack.fields_json else -1
         if result != MAV_RESULT_ACCEPTED:
             self.stats["command_failures"] += 1
-            raise StandardError(f"vessel {self.sysid}: command {command} refused (MAV_RESULT {result})")
+            raise StandardError(
+                f"vessel {self.sysid}: command {command} refused (MAV_RESULT {result})"
+            )
 
     async def _rates(self) -> None:
         for name, hz in self.io.rates_hz:
             interval_us = -1 if hz <= 0 else int(round(1e6 / hz))
             try:
                 await self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, STREAM_IDS[name], interval_us)
-            except StandardError as exc:  # a boat may refuse a stream it does not have: fusion copes
-                self.io.notice("warning", f"{exc} (SET_MESSAGE_INTERVAL {name} {hz:g} Hz)", self.sysid)
+            except (
+                StandardError
+            ) as exc:  # a boat may refuse a stream it does not have: fusion copes
+                self.io.notice(
+                    "warning", f"{exc} (SET_MESSAGE_INTERVAL {name} {hz:g} Hz)", self.sysid
+                )
 
     async def _missions(self) -> None:
         from mavsdk.asyncio.plugins.mission_raw import MissionItem
@@ -259,12 +303,19 @@ class StandardVessel:
                 ok = True
                 if m.windows_acked >= 1 and self.heartbeat.get("mode") == MODE_AUTO:
                     await asyncio.wait_for(self.mission.set_current_mission_item(1), timeout)
-            except asyncio.TimeoutError:
-                self.io.notice("warning", f"vessel {self.sysid}: mission window {up.first_k}+{len(up)} "
-                                          f"unacknowledged after {timeout:.1f} s", self.sysid)
+            except TimeoutError:
+                self.io.notice(
+                    "warning",
+                    f"vessel {self.sysid}: mission window {up.first_k}+{len(up)} "
+                    f"unacknowledged after {timeout:.1f} s",
+                    self.sysid,
+                )
             except MavsdkError as exc:
-                self.io.notice("warning", f"vessel {self.sysid}: mission window {up.first_k}+{len(up)}: {exc}",
-                               self.sysid)
+                self.io.notice(
+                    "warning",
+                    f"vessel {self.sysid}: mission window {up.first_k}+{len(up)}: {exc}",
+                    self.sysid,
+                )
             if not ok:
                 self.stats["upload_failures"] += 1
             m.on_uploaded(ok, self.io.clock())
@@ -306,8 +357,12 @@ class StandardLink:
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         self._sdk = Mavsdk(config)
         if not set_transfer_timeout(self._sdk, self.io.timeout_s):
-            log.warning("link %s: this MAVSDK binding cannot set its timeout; it waits %.1f s for each "
-                        "answer", self.name, MAVSDK_DEFAULT_TIMEOUT_S)
+            log.warning(
+                "link %s: this MAVSDK binding cannot set its timeout; it waits %.1f s for each "
+                "answer",
+                self.name,
+                MAVSDK_DEFAULT_TIMEOUT_S,
+            )
         try:
             await self._sdk.add_any_connection(mavsdk_url(self.url))
             log.info("link %s: MAVSDK on %s", self.name, mavsdk_url(self.url))

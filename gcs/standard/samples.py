@@ -54,7 +54,9 @@ class SampleBuilder:
             self._att = _Stamped(int(f["time_boot_ms"]), (float(f["yaw"]), float(f["yawspeed"])))
         elif name in ("SCALED_IMU", "SCALED_IMU2"):
             # mG, body FRD: forward stays, right becomes left (our body frame is x fwd, y port).
-            self._imu = _Stamped(int(f["time_boot_ms"]), (float(f["xacc"]) * G / 1000, -float(f["yacc"]) * G / 1000))
+            self._imu = _Stamped(
+                int(f["time_boot_ms"]), (float(f["xacc"]) * G / 1000, -float(f["yacc"]) * G / 1000)
+            )
         elif name == "HIGHRES_IMU":
             self._imu = _Stamped(int(f["time_usec"]) // 1000, (float(f["xacc"]), -float(f["yacc"])))
         elif name == "GLOBAL_POSITION_INT":
@@ -62,7 +64,9 @@ class SampleBuilder:
         return None
 
     def _fresh(self, s: _Stamped | None, t_ms: int) -> bool:
-        return s is not None and abs(serial_delta(s.t_ms, t_ms, UINT32_RANGE)) <= self.fresh_ms  # over the wrap too
+        return (
+            s is not None and abs(serial_delta(s.t_ms, t_ms, UINT32_RANGE)) <= self.fresh_ms
+        )  # over the wrap too
 
     def _sample(self, f: dict) -> VesselSample:
         t_ms = int(f["time_boot_ms"])
@@ -71,7 +75,10 @@ class SampleBuilder:
         if not (lat == 0 and lon == 0):  # 0, 0 is "no fix" to ArduPilot and PX4
             x, y = to_local(lat, lon, self.origin)
             vals[0], vals[1] = float(x), float(y)
-        vals[2], vals[3] = int(f["vy"]) / 100.0, int(f["vx"]) / 100.0  # NED north/east → ENU east/north
+        vals[2], vals[3] = (
+            int(f["vy"]) / 100.0,
+            int(f["vx"]) / 100.0,
+        )  # NED north/east → ENU east/north
         if self._fresh(self._att, t_ms):
             yaw, yawspeed = self._att.values
             vals[6] = wrap_angle(math.pi / 2 - yaw)

@@ -10,5 +10,15 @@ from .book import LINE_STATES, Assignment, SurveyBook
 from .desk import DeskConfig, SurveyDesk
 from .record import coverage_payload, from_record, lines_payload, plan_payload, to_record
 
-__all__ = ["Assignment", "DeskConfig", "LINE_STATES", "SurveyBook", "SurveyDesk", "coverage_payload", "from_record",
-           "lines_payload", "plan_payload", "to_record"]
+__all__ = [
+    "LINE_STATES",
+    "Assignment",
+    "DeskConfig",
+    "SurveyBook",
+    "SurveyDesk",
+    "coverage_payload",
+    "from_record",
+    "lines_payload",
+    "plan_payload",
+    "to_record",
+]

@@ -18,15 +18,32 @@ def report_figures(book: SurveyBook) -> dict:
     boats = {}
     for vid, track in sorted(book.tracks.items()):
         t = np.asarray(track, float).reshape(-1, 2)
-        boats[str(vid)] = {"track_m": round(float(np.hypot(*np.diff(t, axis=0).T).sum()) if len(t) > 1 else 0.0, 1),
-                           "lines": sorted(lid for lid, ln in book.book.items() if ln.vessel == vid)}
-    lines = {lid: {"state": ln.state, "covered_pct": round(100 * ln.covered, 1), "vessel": ln.vessel,
-                   "cross_track": {k: round(v, 2) for k, v in ln.cross_track.items()}}
-             for lid, ln in book.book.items()}
-    return {"survey": book.survey_id, "coverage_pct": round(100 * book.coverage(), 2), "counts": book.counts(),
-            "complete": book.complete, "holidays": len(book.holidays()),
-            "holiday_m2": round(sum(g.area for g in book.holidays()), 1), "reallocations": book.reallocations,
-            "boats": boats, "lines": lines}
+        boats[str(vid)] = {
+            "track_m": round(
+                float(np.hypot(*np.diff(t, axis=0).T).sum()) if len(t) > 1 else 0.0, 1
+            ),
+            "lines": sorted(lid for lid, ln in book.book.items() if ln.vessel == vid),
+        }
+    lines = {
+        lid: {
+            "state": ln.state,
+            "covered_pct": round(100 * ln.covered, 1),
+            "vessel": ln.vessel,
+            "cross_track": {k: round(v, 2) for k, v in ln.cross_track.items()},
+        }
+        for lid, ln in book.book.items()
+    }
+    return {
+        "survey": book.survey_id,
+        "coverage_pct": round(100 * book.coverage(), 2),
+        "counts": book.counts(),
+        "complete": book.complete,
+        "holidays": len(book.holidays()),
+        "holiday_m2": round(sum(g.area for g in book.holidays()), 1),
+        "reallocations": book.reallocations,
+        "boats": boats,
+        "lines": lines,
+    }
 
 
 def plot_report(book: SurveyBook, filename: str) -> None:
@@ -47,7 +64,12 @@ def plot_report(book: SurveyBook, filename: str) -> None:
                 ax.fill(*hole.xy, fc="white", ec=style.get("ec", "none"), lw=0.6)
 
     fill(book.area, fc="#fff6d5", ec="#b08a00", lw=0.8)
-    fill(book.footprint.intersection(book.area.buffer(book.lines.swath_m)), fc="#3a7dc9", alpha=0.25, lw=0)
+    fill(
+        book.footprint.intersection(book.area.buffer(book.lines.swath_m)),
+        fc="#3a7dc9",
+        alpha=0.25,
+        lw=0,
+    )
     for g in book.holidays():
         fill(g, fc="#d62728", alpha=0.8, lw=0)
     for a, b in book.lines.xy_m:
@@ -64,8 +86,10 @@ def plot_report(book: SurveyBook, filename: str) -> None:
     ax.set_xlabel("east, m")
     ax.set_ylabel("north, m")
     c = book.counts()
-    ax.set_title(f"survey {book.survey_id}: {100 * book.coverage():.1f} % covered, {c['done']}/{len(book.lines)} "
-                 f"lines done, {len(book.holidays())} holidays")
+    ax.set_title(
+        f"survey {book.survey_id}: {100 * book.coverage():.1f} % covered, {c['done']}/{len(book.lines)} "
+        f"lines done, {len(book.holidays())} holidays"
+    )
     if book.tracks:
         ax.legend(loc="best", fontsize=8)
     fig.savefig(filename, dpi=120, bbox_inches="tight")

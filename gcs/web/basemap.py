@@ -25,8 +25,12 @@ class BaseMap:
     fence: Polygon | MultiPolygon | None
 
     def to_json(self) -> dict:
-        return {"name": self.name, "origin": {"lat_deg": self.origin_lat_deg, "lon_deg": self.origin_lon_deg},
-                "water": self.water, "waypoints": self.waypoints}
+        return {
+            "name": self.name,
+            "origin": {"lat_deg": self.origin_lat_deg, "lon_deg": self.origin_lon_deg},
+            "water": self.water,
+            "waypoints": self.waypoints,
+        }
 
 
 def _rings(poly: Polygon) -> list:
@@ -41,8 +45,14 @@ def load_basemap(source: str) -> BaseMap:
 
     mission = load_mission(source)
     fence = mission.geofence
-    polys = [] if fence is None else list(fence.geoms) if isinstance(fence, MultiPolygon) else [fence]
-    return BaseMap(name=mission.name or str(source), origin_lat_deg=mission.origin.lat_deg,
-                   origin_lon_deg=mission.origin.lon_deg, water=[_rings(p) for p in polys],
-                   waypoints=[[round(float(x), 2), round(float(y), 2)] for x, y in mission.waypoints_xy_m],
-                   fence=fence)
+    polys = (
+        [] if fence is None else list(fence.geoms) if isinstance(fence, MultiPolygon) else [fence]
+    )
+    return BaseMap(
+        name=mission.name or str(source),
+        origin_lat_deg=mission.origin.lat_deg,
+        origin_lon_deg=mission.origin.lon_deg,
+        water=[_rings(p) for p in polys],
+        waypoints=[[round(float(x), 2), round(float(y), 2)] for x, y in mission.waypoints_xy_m],
+        fence=fence,
+    )

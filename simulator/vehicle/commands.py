@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.services import STREAM_GROUPS, ftp_nak
 from dialect.stream import Frame
@@ -65,8 +65,9 @@ class Parameters:
 
     def value_message(self, name: str) -> mav.MAVLink_param_value_message:
         prm = self.params[name]
-        return mav.MAVLink_param_value_message(name.encode("ascii"), prm.value, prm.type, len(self.order),
-                                               self.order.index(name))
+        return mav.MAVLink_param_value_message(
+            name.encode("ascii"), prm.value, prm.type, len(self.order), self.order.index(name)
+        )
 
     def set(self, name: str, value: float) -> None:
         prm = self.params[name]
@@ -80,7 +81,9 @@ class Parameters:
         elif name in ("CRUISE_SPEED", "WP_SPEED") and value > 0:
             lim = self.helm.limits
             speed = float(value)
-            self.helm.limits = lim.replace(speed_mps=speed, min_speed_mps=min(lim.min_speed_mps, speed))
+            self.helm.limits = lim.replace(
+                speed_mps=speed, min_speed_mps=min(lim.min_speed_mps, speed)
+            )
 
 
 #: SET_POSITION_TARGET_GLOBAL_INT type_mask bits that say the position is not given.
@@ -93,12 +96,22 @@ def _param_name(m) -> str:
 
 
 #: The messages :meth:`Commands.handle` takes.
-COMMAND_MESSAGES = frozenset({
-    mav.MAVLINK_MSG_ID_COMMAND_LONG, mav.MAVLINK_MSG_ID_COMMAND_INT, mav.MAVLINK_MSG_ID_SET_MODE,
-    mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ, mav.MAVLINK_MSG_ID_PARAM_SET,
-    mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN, mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM, mav.MAVLINK_MSG_ID_TIMESYNC,
-    mav.MAVLINK_MSG_ID_PING, mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
-    mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT})
+COMMAND_MESSAGES = frozenset(
+    {
+        mav.MAVLINK_MSG_ID_COMMAND_LONG,
+        mav.MAVLINK_MSG_ID_COMMAND_INT,
+        mav.MAVLINK_MSG_ID_SET_MODE,
+        mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+        mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+        mav.MAVLINK_MSG_ID_PARAM_SET,
+        mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN,
+        mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM,
+        mav.MAVLINK_MSG_ID_TIMESYNC,
+        mav.MAVLINK_MSG_ID_PING,
+        mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
+        mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT,
+    }
+)
 
 
 class Commands:
@@ -118,8 +131,15 @@ class Commands:
         Answers go out as acknowledgements.
     """
 
-    def __init__(self, helm: Helm, params: Parameters, telemetry: Telemetry, where: Whereabouts,
-                 frame: ReportedFrame, tx: Transmitter) -> None:
+    def __init__(
+        self,
+        helm: Helm,
+        params: Parameters,
+        telemetry: Telemetry,
+        where: Whereabouts,
+        frame: ReportedFrame,
+        tx: Transmitter,
+    ) -> None:
         self.helm = helm
         self.params = params
         self.telemetry = telemetry
@@ -133,14 +153,25 @@ class Commands:
         m = ev.message
         msgid = ev.msgid
         if msgid == mav.MAVLINK_MSG_ID_COMMAND_LONG:
-            self._command(ev, m.command, (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7),
-                          False, now_s)
+            self._command(
+                ev,
+                m.command,
+                (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7),
+                False,
+                now_s,
+            )
         elif msgid == mav.MAVLINK_MSG_ID_COMMAND_INT:
-            self._command(ev, m.command, (m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z), True, now_s)
+            self._command(
+                ev, m.command, (m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z), True, now_s
+            )
         elif msgid == mav.MAVLINK_MSG_ID_SET_MODE:
             custom = bool(m.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
             ok = self.helm.set_mode_number(m.custom_mode) if custom else False
-            self._ack(ev, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
+            self._ack(
+                ev,
+                mav.MAVLINK_MSG_ID_SET_MODE,
+                mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED,
+            )
         elif msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
             for name in self.params.order:
                 self.tx.queue(self.params.value_message(name), ack=True)
@@ -159,13 +190,19 @@ class Commands:
             for stream_msgid in STREAM_GROUPS.get(m.req_stream_id, ()):
                 if stream_msgid in STANDARD_STREAMS:
                     on = m.start_stop and m.req_message_rate > 0
-                    self.telemetry.set_interval(stream_msgid, 1e6 / m.req_message_rate if on else -1)
+                    self.telemetry.set_interval(
+                        stream_msgid, 1e6 / m.req_message_rate if on else -1
+                    )
         elif msgid == mav.MAVLINK_MSG_ID_TIMESYNC:
             if m.tc1 == 0:  # a request (an answer has tc1 set)
-                self.tx.queue(mav.MAVLink_timesync_message(max(1, int(now_s * 1e9)), m.ts1), ack=True)
+                self.tx.queue(
+                    mav.MAVLink_timesync_message(max(1, int(now_s * 1e9)), m.ts1), ack=True
+                )
         elif msgid == mav.MAVLINK_MSG_ID_PING:
             if m.target_system == 0:
-                self.tx.queue(mav.MAVLink_ping_message(m.time_usec, m.seq, ev.sysid, ev.compid), ack=True)
+                self.tx.queue(
+                    mav.MAVLink_ping_message(m.time_usec, m.seq, ev.sysid, ev.compid), ack=True
+                )
         elif msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
             self.tx.queue(ftp_nak(m.payload, ev.sysid, ev.compid), ack=True)
         elif msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
@@ -173,11 +210,17 @@ class Commands:
             if self.helm.mode == RoverMode.GUIDED and not m.type_mask & _POSITION_IGNORED:
                 self.helm.goto(m.lat_int * 1e-7, m.lon_int * 1e-7)
         elif msgid == mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN:
-            self.frame.set_origin(GeoOrigin(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3), from_gcs=True)
-            self.tx.queue(self.telemetry.message(mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, now_s), ack=True)
+            self.frame.set_origin(
+                GeoOrigin(m.latitude * 1e-7, m.longitude * 1e-7, m.altitude * 1e-3), from_gcs=True
+            )
+            self.tx.queue(
+                self.telemetry.message(mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, now_s), ack=True
+            )
 
     def _ack(self, ev: Frame, command: int, result: int) -> None:
-        self.tx.queue(mav.MAVLink_command_ack_message(command, result, 0, 0, ev.sysid, ev.compid), ack=True)
+        self.tx.queue(
+            mav.MAVLink_command_ack_message(command, result, 0, 0, ev.sysid, ev.compid), ack=True
+        )
 
     def _command(self, ev: Frame, command: int, p: tuple, is_int: bool, now_s: float) -> None:
         helm = self.helm
@@ -187,7 +230,11 @@ class Commands:
             helm.set_armed(p[0] > 0.5)
         elif command == mav.MAV_CMD_DO_SET_MODE:
             if int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                result = mav.MAV_RESULT_ACCEPTED if helm.set_mode_number(int(p[1])) else mav.MAV_RESULT_DENIED
+                result = (
+                    mav.MAV_RESULT_ACCEPTED
+                    if helm.set_mode_number(int(p[1]))
+                    else mav.MAV_RESULT_DENIED
+                )
             else:
                 result = mav.MAV_RESULT_UNSUPPORTED
         elif command == mav.MAV_CMD_MISSION_START:
@@ -195,12 +242,16 @@ class Commands:
             ok = helm.start_mission(first if first >= 1 else None)
             result = mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_FAILED
         elif command == mav.MAV_CMD_DO_SET_MISSION_CURRENT:
-            result = mav.MAV_RESULT_ACCEPTED if helm.set_current(int(p[0])) else mav.MAV_RESULT_DENIED
+            result = (
+                mav.MAV_RESULT_ACCEPTED if helm.set_current(int(p[0])) else mav.MAV_RESULT_DENIED
+            )
         elif command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             helm.set_mode(RoverMode.RTL)
         elif command == mav.MAV_CMD_DO_SET_HOME:
             result = self._set_home(p, is_int)
-            follow_up = mav.MAVLINK_MSG_ID_HOME_POSITION if result == mav.MAV_RESULT_ACCEPTED else None
+            follow_up = (
+                mav.MAVLINK_MSG_ID_HOME_POSITION if result == mav.MAV_RESULT_ACCEPTED else None
+            )
         elif command == mav.MAV_CMD_REQUEST_MESSAGE:
             if int(p[0]) in REQUESTABLE:
                 follow_up = int(p[0])

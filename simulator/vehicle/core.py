@@ -52,7 +52,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.signing import SignatureVerifier, unix_to_ticks
 from dialect.stream import REJECTED_KINDS, Frame, FrameParser
@@ -63,6 +63,7 @@ from simulator.sensors import SensorReading
 from simulator.vehicle.commands import COMMAND_MESSAGES, Commands, Param, Parameters
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.helm import Helm, VehicleGuidance
+from simulator.vehicle.join import Joining
 from simulator.vehicle.missions import (
     MISSION_MESSAGES,
     CurrentRequested,
@@ -72,15 +73,12 @@ from simulator.vehicle.missions import (
     MissionServer,
     MissionStored,
     Reply,
-    Upload,
     waypoint_items,
 )
 from simulator.vehicle.state import BoatState, Following, GnssFix, ReportedFrame, Whereabouts
 from simulator.vehicle.telemetry import Telemetry
 from simulator.vehicle.transmitter import LinkSchedule, Transmitter
-from simulator.vehicle.join import Joining
 from simulator.vehicle.uplink import UPLINK_MESSAGES, OceanoUplink
-
 
 _ITEMS = frozenset({mav.MAVLINK_MSG_ID_MISSION_ITEM, mav.MAVLINK_MSG_ID_MISSION_ITEM_INT})
 
@@ -112,7 +110,7 @@ BROADCAST_MSGIDS = frozenset({mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_O
 def _broadcast(keys) -> dict[int, tuple[bytes, ...]]:
     """``msgid_keys`` for a verifier: ``keys`` may sign only :data:`BROADCAST_MSGIDS`."""
     keys = tuple(keys or ())
-    return {m: keys for m in BROADCAST_MSGIDS} if keys else {}
+    return dict.fromkeys(BROADCAST_MSGIDS, keys) if keys else {}
 
 
 class VehicleCore:
@@ -160,19 +158,31 @@ class VehicleCore:
         has no clock (no lead bound, no reboot protection, no lock-out recovery).
     """
 
-    def __init__(self, sysid: int, follower: PathFollower, origin: GeoOrigin,
-                 config: VehicleConfig | None = None, *, boot_s: float = 0.0,
-                 compid: int = mav.MAV_COMP_ID_AUTOPILOT1, datagram: bool = True,
-                 signing_keys: list[bytes] | tuple[bytes, ...] | None = None, sign_telemetry: bool = False,
-                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None,
-                 broadcast_keys: list[bytes] | tuple[bytes, ...] = ()) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        follower: PathFollower,
+        origin: GeoOrigin,
+        config: VehicleConfig | None = None,
+        *,
+        boot_s: float = 0.0,
+        compid: int = mav.MAV_COMP_ID_AUTOPILOT1,
+        datagram: bool = True,
+        signing_keys: list[bytes] | tuple[bytes, ...] | None = None,
+        sign_telemetry: bool = False,
+        signing_clock: Callable[[], float] | None = None,
+        utc_at_boot_s: float | None = None,
+        broadcast_keys: list[bytes] | tuple[bytes, ...] = (),
+    ) -> None:
         if not 1 <= sysid <= 254:
             raise SimulatorParameterError(f"sysid = {sysid!r}: need 1..254")
         keys = tuple(signing_keys or ())
         if sign_telemetry and not keys:
             raise SimulatorParameterError("sign_telemetry = True: needs signing_keys")
         if signing_clock is not None and utc_at_boot_s is not None:
-            raise SimulatorParameterError("signing_clock and utc_at_boot_s: give one clock, not both")
+            raise SimulatorParameterError(
+                "signing_clock and utc_at_boot_s: give one clock, not both"
+            )
         self.sysid = int(sysid)
         self.compid = int(compid)
         self._config = cfg = VehicleConfig() if config is None else config
@@ -186,9 +196,13 @@ class VehicleCore:
         self.verifier = None
         if keys:
             window_s = cfg.signing_window_s if signing_clock is not None else 60.0
-            self.verifier = SignatureVerifier(keys, clock=signing_clock, replay_window_s=window_s,
-                                              max_lead_s=cfg.signing_max_lead_s,
-                                              msgid_keys=_broadcast(broadcast_keys))
+            self.verifier = SignatureVerifier(
+                keys,
+                clock=signing_clock,
+                replay_window_s=window_s,
+                max_lead_s=cfg.signing_max_lead_s,
+                msgid_keys=_broadcast(broadcast_keys),
+            )
         self._failsafe_seen = False  # the follower's failsafe at the last look (lock-out recovery)
         self._parser = FrameParser(datagram=datagram, verifier=self.verifier)
         self.sign_telemetry = bool(sign_telemetry)
@@ -196,28 +210,56 @@ class VehicleCore:
         # The parts, each with its collaborators.
         self.frame = ReportedFrame(origin)
         self.where = Whereabouts(BoatState(self.boot_s))
-        joining = None if cfg.standard_only else Joining(
-            self.sysid, [sysid, int(boot_s * 1000) & 0xFFFFFFFF], self.boot_s, cfg.listen_s)
+        joining = (
+            None
+            if cfg.standard_only
+            else Joining(
+                self.sysid, [sysid, int(boot_s * 1000) & 0xFFFFFFFF], self.boot_s, cfg.listen_s
+            )
+        )
         self.schedule = LinkSchedule(joining, cfg.link_time_scale, cfg.plan_timeout_s)
         self.missions = MissionServer(cfg.mission_item_timeout_s, cfg.mission_retries)
-        self.tx = Transmitter(self.sysid, self.compid, cfg, self.schedule,
-                              seed=[sysid, int(boot_s * 1000) & 0xFFFFFFFF],
-                              signing_key=keys[0] if self.sign_telemetry else None, signing_clock=signing_clock)
-        self.helm = Helm(follower, self.missions, self.tx, self.where, self.frame, cfg, self.statustext)
-        self.telemetry = Telemetry(self.sysid, self.boot_s, cfg, self.frame, self.where, self.schedule, self.tx,
-                                   self.helm)
+        self.tx = Transmitter(
+            self.sysid,
+            self.compid,
+            cfg,
+            self.schedule,
+            seed=[sysid, int(boot_s * 1000) & 0xFFFFFFFF],
+            signing_key=keys[0] if self.sign_telemetry else None,
+            signing_clock=signing_clock,
+        )
+        self.helm = Helm(
+            follower, self.missions, self.tx, self.where, self.frame, cfg, self.statustext
+        )
+        self.telemetry = Telemetry(
+            self.sysid, self.boot_s, cfg, self.frame, self.where, self.schedule, self.tx, self.helm
+        )
         self.parameters = Parameters(self.sysid, follower, self.helm)
-        self.commands = Commands(self.helm, self.parameters, self.telemetry, self.where, self.frame, self.tx)
-        self.uplink = OceanoUplink(cfg, self.helm, self.frame, self.schedule, self.telemetry, self.tx)
+        self.commands = Commands(
+            self.helm, self.parameters, self.telemetry, self.where, self.frame, self.tx
+        )
+        self.uplink = OceanoUplink(
+            cfg, self.helm, self.frame, self.schedule, self.telemetry, self.tx
+        )
         self._counts = {"frames_in": 0, "bad_in": 0}
-        self._signing_counts = {"rejected_unsigned": 0, "rejected_bad_signature": 0, "rejected_replay": 0,
-                                "rejected_future": 0, "signing_unlocks": 0}
+        self._signing_counts = {
+            "rejected_unsigned": 0,
+            "rejected_bad_signature": 0,
+            "rejected_replay": 0,
+            "rejected_future": 0,
+            "signing_unlocks": 0,
+        }
         #: Counters: frames and bytes out, telemetry dropped, frames in, bad and refused frames in,
         #: unsupported commands, signing unlocks.
-        self.stats = VehicleStats(self.tx.stats, self._counts, self.commands.stats, self._signing_counts)
+        self.stats = VehicleStats(
+            self.tx.stats, self._counts, self.commands.stats, self._signing_counts
+        )
 
-    def rekey(self, signing_keys: list[bytes] | tuple[bytes, ...],
-              broadcast_keys: list[bytes] | tuple[bytes, ...] = ()) -> None:
+    def rekey(
+        self,
+        signing_keys: list[bytes] | tuple[bytes, ...],
+        broadcast_keys: list[bytes] | tuple[bytes, ...] = (),
+    ) -> None:
         """New keys while running (``oceano sim`` on SIGHUP): the first of ``signing_keys`` signs
         the telemetry from now on; all of them (a rotation's new and previous key) verify.
 
@@ -229,7 +271,9 @@ class VehicleCore:
             A key that is not 32 bytes, or none; the keys stay as they were.
         """
         if self.verifier is None:
-            raise SimulatorParameterError(f"sysid {self.sysid}: rekey: this boat was started without keys")
+            raise SimulatorParameterError(
+                f"sysid {self.sysid}: rekey: this boat was started without keys"
+            )
         self.verifier.rekey(tuple(signing_keys), _broadcast(broadcast_keys))
         if self.sign_telemetry:
             self.tx.set_signing_key(signing_keys[0])
@@ -274,18 +318,6 @@ class VehicleCore:
         return self.frame.origin
 
     @property
-    def origin_from_gcs(self) -> bool:
-        return self.frame.from_gcs
-
-    @property
-    def _offset(self) -> np.ndarray:
-        """Reported frame = physics frame − this (m)."""
-        return self.frame.offset
-
-    def _latlon(self, x: float, y: float) -> tuple[float, float]:
-        return self.frame.latlon(x, y)
-
-    @property
     def plan(self):
         """The link plan in force (simulated time), or None."""
         return self.schedule.plan
@@ -311,11 +343,6 @@ class VehicleCore:
     @property
     def items(self) -> list[MissionItem]:
         return self.missions.items
-
-    @property
-    def _upload(self) -> Upload | None:
-        """The mission upload under way, if any."""
-        return self.missions.upload
 
     @property
     def mission_current(self) -> int:
@@ -372,14 +399,11 @@ class VehicleCore:
         home = self.home if self.home is not None else (self.origin.lat_deg, self.origin.lon_deg)
         self._apply([self.missions.store(waypoint_items(home, lat_deg, lon_deg))])
 
-    def clear_mission(self) -> None:
-        """Forget the mission; a running one stops (the boat holds station)."""
-        self.missions.clear()
-        self._apply([MissionCleared()])
-
     def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         """Queue a STATUSTEXT (as an acknowledgement: it explains a refusal)."""
-        self.tx.queue(mav.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50]), ack=True)
+        self.tx.queue(
+            mav.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50]), ack=True
+        )
         if self.on_statustext is not None:
             self.on_statustext(text)
 
@@ -396,7 +420,9 @@ class VehicleCore:
         if failsafe and not self._failsafe_seen:
             self._unlock_signing()
             params = self.commands.params.params
-            mode = self.helm.gcs_failsafe(int(params["FS_GCS_ENABLE"].value), int(params["FS_ACTION"].value))
+            mode = self.helm.gcs_failsafe(
+                int(params["FS_GCS_ENABLE"].value), int(params["FS_ACTION"].value)
+            )
             if mode is not None:
                 self.statustext(f"Failsafe: GCS lost, {mode.name}", mav.MAV_SEVERITY_WARNING)
         self._failsafe_seen = failsafe
@@ -420,7 +446,9 @@ class VehicleCore:
             self.verifier.forget(sysid)
         if ahead:
             self._signing_counts["signing_unlocks"] += 1
-            self.statustext("signing: unlocked sysid " + ",".join(map(str, ahead)), mav.MAV_SEVERITY_WARNING)
+            self.statustext(
+                "signing: unlocked sysid " + ",".join(map(str, ahead)), mav.MAV_SEVERITY_WARNING
+            )
 
     # -- inputs ----------------------------------------------------------------------------
     def observe(self, reading: SensorReading, state: BoatState) -> None:
@@ -493,11 +521,16 @@ class VehicleCore:
                 self.schedule.beacon(now_s, m.custom_mode if m.type == mav.MAV_TYPE_GCS else 0)
         elif msgid in COMMAND_MESSAGES:
             self.commands.handle(ev, now_s)
-        elif msgid in _ITEMS and m.current == 2:  # a guided goto (MAVProxy's and MAVSDK's older way)
+        elif (
+            msgid in _ITEMS and m.current == 2
+        ):  # a guided goto (MAVProxy's and MAVSDK's older way)
             item = MissionItem.from_mavlink(m)
             ok = item.refusal() is None and self.helm.goto(item.x * 1e-7, item.y * 1e-7)
             result = mav.MAV_MISSION_ACCEPTED if ok else mav.MAV_MISSION_ERROR
-            self.tx.queue(mav.MAVLink_mission_ack_message(ev.sysid, ev.compid, result, m.mission_type), ack=True)
+            self.tx.queue(
+                mav.MAVLink_mission_ack_message(ev.sysid, ev.compid, result, m.mission_type),
+                ack=True,
+            )
         elif msgid in MISSION_MESSAGES:
             self._apply(self.missions.receive(m, ev.sysid, ev.compid, now_s))
         elif self._config.standard_only:
@@ -518,8 +551,10 @@ class VehicleCore:
                 if self.helm.set_current(ev.seq):
                     self.tx.queue(self.helm.mission_current_message(), ack=True)
                 else:
-                    self.statustext(f"mission seq {ev.seq} outside 1..{len(self.items) - 1}",
-                                    mav.MAV_SEVERITY_WARNING)
+                    self.statustext(
+                        f"mission seq {ev.seq} outside 1..{len(self.items) - 1}",
+                        mav.MAV_SEVERITY_WARNING,
+                    )
 
 
 __all__ = ["VehicleCore", "VehicleStats"]

@@ -11,7 +11,9 @@ import pytest
 from gcs.cli import build_parser, main
 
 
-def _commands(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+def _commands(
+    parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()
+) -> list[tuple[str, ...]]:
     out = []
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
@@ -30,7 +32,9 @@ def test_the_walk_finds_the_subcommands() -> None:
 
 
 @pytest.mark.parametrize("argv", COMMANDS, ids=" ".join)
-def test_help_of_every_subcommand(argv: tuple[str, ...], capsys: pytest.CaptureFixture[str]) -> None:
+def test_help_of_every_subcommand(
+    argv: tuple[str, ...], capsys: pytest.CaptureFixture[str]
+) -> None:
     with pytest.raises(SystemExit) as exit_:
         main([*argv, "--help"])
     assert exit_.value.code == 0
@@ -39,5 +43,7 @@ def test_help_of_every_subcommand(argv: tuple[str, ...], capsys: pytest.CaptureF
 
 
 def test_top_level_help_as_a_process() -> None:
-    done = subprocess.run([sys.executable, "-m", "gcs.cli", "--help"], capture_output=True, text=True, timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "--help"], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0 and "COMMAND" in done.stdout and done.stderr == ""

@@ -31,7 +31,9 @@ def test_a_file_of_that_name_wins_over_the_bundled_mission(tmp_path, monkeypatch
 
 def test_resolve_mission():
     assert resolve_mission("limfjord") == bundled_mission_path("limfjord")
-    with pytest.raises(MissionFileError, match="bundled missions: " + ", ".join(sorted(BUNDLED_MISSIONS))):
+    with pytest.raises(
+        MissionFileError, match="bundled missions: " + ", ".join(sorted(BUNDLED_MISSIONS))
+    ):
         resolve_mission("no-such-mission.toml")
     with pytest.raises(MissionFileError, match="bundled missions: limfjord"):
         bundled_mission_path("aalborg")

@@ -80,28 +80,64 @@ def test_sigterm_stops_every_child_writes_the_summary_and_frees_the_ports(tmp_pa
     out, zport, wport = tmp_path / "out", free_tcp_port(), free_tcp_port()
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    demo = subprocess.Popen(PY + ["demo", "--boats", "1", "--speed", "10", "--consoles", "1", "--out", str(out),
-                                  "--zenoh-port", str(zport), "--web-port", str(wport), "--json"],
-                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            stdin=subprocess.DEVNULL)
+    demo = subprocess.Popen(
+        PY
+        + [
+            "demo",
+            "--boats",
+            "1",
+            "--speed",
+            "10",
+            "--consoles",
+            "1",
+            "--out",
+            str(out),
+            "--zenoh-port",
+            str(zport),
+            "--web-port",
+            str(wport),
+            "--json",
+        ],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
     children: dict[int, list[str]] = {}
     try:
         # running: its five children up and the GCS publishing the boat's states
-        wait_until(lambda: len(_children(demo.pid)) == 5 and (out / "states.jsonl").exists()
-                   and (out / "states.jsonl").stat().st_size > 0, "the demo's five children and a state", [demo])
+        wait_until(
+            lambda: (
+                len(_children(demo.pid)) == 5
+                and (out / "states.jsonl").exists()
+                and (out / "states.jsonl").stat().st_size > 0
+            ),
+            "the demo's five children and a state",
+            [demo],
+        )
         children = _children(demo.pid)
         names = sorted(args[3] for args in children.values())
         ports = _ports(list(children.values())) | {("tcp", zport)}
         # in use while it runs (the web console binds its port only once it has reached the fleet's
         # Zenoh router, which may come after the first state on a loaded machine)
-        wait_until(lambda: not any(_free(kind, port) for kind, port in ports),
-                   f"every port of {sorted(ports)} in use", [demo])
+        wait_until(
+            lambda: not any(_free(kind, port) for kind, port in ports),
+            f"every port of {sorted(ports)} in use",
+            [demo],
+        )
         demo.send_signal(signal.SIGTERM)
         t0 = time.monotonic()
-        wait_until(lambda: not any(_alive(pid, args) for pid, args in children.items()), "the children to stop",
-                   timeout_s=CHILDREN_GONE_S)
+        wait_until(
+            lambda: not any(_alive(pid, args) for pid, args in children.items()),
+            "the children to stop",
+            timeout_s=CHILDREN_GONE_S,
+        )
         gone_s = time.monotonic() - t0
-        stdout, stderr = demo.communicate(timeout=120)  # the plots take their time after the fleet is stopped
+        stdout, stderr = demo.communicate(
+            timeout=120
+        )  # the plots take their time after the fleet is stopped
     finally:
         if demo.poll() is None:
             demo.kill()
@@ -111,11 +147,20 @@ def test_sigterm_stops_every_child_writes_the_summary_and_frees_the_ports(tmp_pa
                 os.killpg(pid, signal.SIGKILL)
     assert names == ["console", "gcs", "link", "sim", "web"], names
     assert gone_s <= CHILDREN_GONE_S
-    assert demo.returncode == 143, (demo.returncode, stderr[-2000:])  # 128 + SIGTERM, as a shell reports it
+    assert demo.returncode == 143, (
+        demo.returncode,
+        stderr[-2000:],
+    )  # 128 + SIGTERM, as a shell reports it
     summary = json.loads((out / "summary.json").read_text())
     assert summary["ended"] == "terminated" and summary["simulated_s"] > 0, summary.get("ended")
     assert json.loads(stdout.splitlines()[-1])["ended"] == "terminated"
     assert all(_free(kind, port) for kind, port in ports), [p for p in ports if not _free(*p)]
-    for name in ("gcs", "link", "sim", "web", "console1"):  # each child ended as asked, no traceback
+    for name in (
+        "gcs",
+        "link",
+        "sim",
+        "web",
+        "console1",
+    ):  # each child ended as asked, no traceback
         log = (out / f"{name}.log").read_text()
         assert "Traceback" not in log, (name, log[-2000:])

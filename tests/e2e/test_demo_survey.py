@@ -36,14 +36,29 @@ def _sailed_along_m(line_xy_m, track, half_width_m: float) -> float:
     mid = 0.5 * (t[1:] + t[:-1]) - a
     s, c = mid @ u, mid @ n
     norm = np.hypot(step[:, 0], step[:, 1])
-    along = (s >= 0) & (s <= length) & (np.abs(c) <= half_width_m) & (
-        np.abs(step @ u) >= np.cos(ALONG_LINE_RAD) * np.maximum(norm, 1e-9))
+    along = (
+        (s >= 0)
+        & (s <= length)
+        & (np.abs(c) <= half_width_m)
+        & (np.abs(step @ u) >= np.cos(ALONG_LINE_RAD) * np.maximum(norm, 1e-9))
+    )
     return float(np.abs(step[along] @ u).sum())
 
 
-def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line_twice(tmp_path) -> None:
-    cfg = DemoConfig(boats=4, survey=True, loss=0.05, speed=10.0, duration_s=2400.0, out=tmp_path,
-                     consoles=0, zenoh_port=free_tcp_port(), web_port=None)
+def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line_twice(
+    tmp_path,
+) -> None:
+    cfg = DemoConfig(
+        boats=4,
+        survey=True,
+        loss=0.05,
+        speed=10.0,
+        duration_s=2400.0,
+        out=tmp_path,
+        consoles=0,
+        zenoh_port=free_tcp_port(),
+        web_port=None,
+    )
     summary = run_demo(cfg, log=lambda m: None)
     survey = summary["survey"]
     assert summary["ended"] == "finished", summary["ended"]

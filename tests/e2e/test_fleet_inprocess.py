@@ -24,8 +24,16 @@ def test_three_boats_complete_the_limfjord_mission_over_a_lossy_link() -> None:
     h = Harness(core, sim, radio)
     h.run(20.0)
     for s in (1, 2, 3):
-        core.command({"verb": "assign", "sysid": s, "mission": str(bundled_mission_path()),
-                      "offset_m": [0, 8 * (s - 1)], "start": True}, h.t_s)
+        core.command(
+            {
+                "verb": "assign",
+                "sysid": s,
+                "mission": str(bundled_mission_path()),
+                "offset_m": [0, 8 * (s - 1)],
+                "start": True,
+            },
+            h.t_s,
+        )
     h.run(100.0)
     collisions_after_setup = radio.stats.collisions
     h.run(500.0)
@@ -37,4 +45,4 @@ def test_three_boats_complete_the_limfjord_mission_over_a_lossy_link() -> None:
         t = np.array([p["t_s"] for p in st])
         tx, ty = truth_at(sim, i, t)
         err = np.hypot(np.array([p["x_m"] for p in st]) - tx, np.array([p["y_m"] for p in st]) - ty)
-        assert np.sqrt(np.mean(err ** 2)) < 0.3  # raw GNSS: 0.5 m per axis, 0.7 m
+        assert np.sqrt(np.mean(err**2)) < 0.3  # raw GNSS: 0.5 m per axis, 0.7 m

@@ -57,22 +57,71 @@ def _until(pred, timeout_s: float, procs: list[subprocess.Popen], what: str):
     raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
 
 
-def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_network(tmp_path: Path) -> None:
+def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_network(
+    tmp_path: Path,
+) -> None:
     zport = free_tcp_port()
     router = f"tcp/127.0.0.1:{zport}"
     pa, pb, pc = free_udp_port(), free_udp_port(), free_udp_port()
     procs = [
-        _start(["gcs", "--name", "alpha", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pa}",
-                "--zenoh-listen", router, "--time-scale", "5"], tmp_path / "alpha.log"),
+        _start(
+            [
+                "gcs",
+                "--name",
+                "alpha",
+                "--fleet",
+                FLEET,
+                "--link",
+                f"udpin:127.0.0.1:{pa}",
+                "--zenoh-listen",
+                router,
+                "--time-scale",
+                "5",
+            ],
+            tmp_path / "alpha.log",
+        ),
     ]
     try:
         _up(tmp_path / "alpha.log", procs)  # alpha's router is up before bravo joins it
-        procs.append(_start(["gcs", "--name", "bravo", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pb}?network=1",
-                             "--zenoh-connect", router, "--time-scale", "5"], tmp_path / "bravo.log"))
+        procs.append(
+            _start(
+                [
+                    "gcs",
+                    "--name",
+                    "bravo",
+                    "--fleet",
+                    FLEET,
+                    "--link",
+                    f"udpin:127.0.0.1:{pb}?network=1",
+                    "--zenoh-connect",
+                    router,
+                    "--time-scale",
+                    "5",
+                ],
+                tmp_path / "bravo.log",
+            )
+        )
         for port in (pa, pb):  # five times faster on every clock: the boats and both GCS
-            procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "5",
-                                 "--gcs-timeout", "30"], tmp_path / f"sim_{port}.log"))
-        with FleetBus(BusConfig(fleet=FLEET, mode="client", connect=(router,), listen=())) as client:
+            procs.append(
+                _start(
+                    [
+                        "sim",
+                        "--boats",
+                        "2",
+                        "--gcs",
+                        f"udpout:127.0.0.1:{port}",
+                        "--speed",
+                        "5",
+                        "--gcs-timeout",
+                        "30",
+                    ],
+                    tmp_path / f"sim_{port}.log",
+                )
+            )
+        with FleetBus(
+            BusConfig(fleet=FLEET, mode="client", connect=(router,), listen=())
+        ) as client:
+
             def status() -> dict | None:
                 reply = send_command(client, None, {"verb": "status"}, 5.0)
                 return reply if reply["ok"] else None
@@ -81,7 +130,10 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
                 s = status()
                 vessels = s["result"]["vessels"] if s else []
                 plans = s["result"]["plans"] if s else {}
-                if [v["vessel"] for v in vessels] == [1, 2, 1001, 1002] and set(plans) == {"0", "1"}:
+                if [v["vessel"] for v in vessels] == [1, 2, 1001, 1002] and set(plans) == {
+                    "0",
+                    "1",
+                }:
                     return s
                 return None
 
@@ -113,15 +165,35 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
             from gcs.bus.payloads import decode_reply, encode_json
 
             key = gcs_key(FLEET, "alpha", "command")
-            (r,) = list(client.session.get(key, payload=encode_json({"verb": "hold", "vessel": 1002}), timeout=5.0))
+            (r,) = list(
+                client.session.get(
+                    key, payload=encode_json({"verb": "hold", "vessel": 1002}), timeout=5.0
+                )
+            )
             refused = decode_reply(r.ok.payload.to_bytes(), key)
             assert refused["ok"] is False and refused["error"]["type"] == "NotOwner"
             assert "'bravo'" in refused["error"]["message"]
 
             # a third GCS claiming network 0 (alpha's) is refused before it opens a link
-            charlie = subprocess.run(PY + ["gcs", "--name", "charlie", "--fleet", FLEET, "--link",
-                                           f"udpin:127.0.0.1:{pc}", "--zenoh-connect", router, "--duration", "20"],
-                                     capture_output=True, text=True, timeout=60)
+            charlie = subprocess.run(
+                PY
+                + [
+                    "gcs",
+                    "--name",
+                    "charlie",
+                    "--fleet",
+                    FLEET,
+                    "--link",
+                    f"udpin:127.0.0.1:{pc}",
+                    "--zenoh-connect",
+                    router,
+                    "--duration",
+                    "20",
+                ],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
             assert charlie.returncode == 2, charlie.stderr
             assert "network 0: already owned by GCS 'alpha'" in charlie.stderr
             after = status()["result"]
@@ -136,13 +208,13 @@ MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="takeover te
 SPEED = 10.0
 
 
-
-
 def _last_by_vessel(states: list[dict]) -> dict[int, dict]:
     return {s["vessel"]: s for s in states}
 
 
-def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_completes(tmp_path: Path) -> None:
+def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_completes(
+    tmp_path: Path,
+) -> None:
     with mavlink_listener() as (qgc_a, seen_a), mavlink_listener() as (qgc_b, seen_b):
         _takeover(tmp_path, qgc_a, seen_a, qgc_b, seen_b)
 
@@ -154,39 +226,112 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     router = f"tcp/127.0.0.1:{zport}"
     boats_port, gcs_port = free_udp_port(), free_udp_port()
     relay_stats = tmp_path / "relay.json"
-    common = ["--fleet", FLEET, "--link", f"udpout:127.0.0.1:{gcs_port}", "--time-scale", str(SPEED),
-              "--mission", f"1:{mission}", "--mission", f"2:{mission}", "-v"]
-    relay = _start(["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                    f"udpin:127.0.0.1:{gcs_port}", "--baud", str(9600 * SPEED), "--stats-json", str(relay_stats)],
-                   tmp_path / "relay.log")
+    common = [
+        "--fleet",
+        FLEET,
+        "--link",
+        f"udpout:127.0.0.1:{gcs_port}",
+        "--time-scale",
+        str(SPEED),
+        "--mission",
+        f"1:{mission}",
+        "--mission",
+        f"2:{mission}",
+        "-v",
+    ]
+    relay = _start(
+        [
+            "link",
+            "--boats-side",
+            f"udpin:127.0.0.1:{boats_port}",
+            "--gcs-side",
+            f"udpin:127.0.0.1:{gcs_port}",
+            "--baud",
+            str(9600 * SPEED),
+            "--stats-json",
+            str(relay_stats),
+        ],
+        tmp_path / "relay.log",
+    )
     # the standby hosts the Zenoh router: the mesh outlives the primary
-    standby = _start(["gcs", "--name", "bravo", "--standby-for", "alpha", "--zenoh-listen", router,
-                      "--mavlink-out", f"udpout:127.0.0.1:{qgc_b}",
-                      "--states-out", str(tmp_path / "bravo.jsonl"), "--summary-out", str(tmp_path / "bravo.json"),
-                      *common], tmp_path / "bravo.log")
+    standby = _start(
+        [
+            "gcs",
+            "--name",
+            "bravo",
+            "--standby-for",
+            "alpha",
+            "--zenoh-listen",
+            router,
+            "--mavlink-out",
+            f"udpout:127.0.0.1:{qgc_b}",
+            "--states-out",
+            str(tmp_path / "bravo.jsonl"),
+            "--summary-out",
+            str(tmp_path / "bravo.json"),
+            *common,
+        ],
+        tmp_path / "bravo.log",
+    )
     procs = [relay, standby]
     primary = again = None
     try:
         _up(tmp_path / "bravo.log", procs)
-        primary = _start(["gcs", "--name", "alpha", "--zenoh-connect", router,
-                          "--mavlink-out", f"udpout:127.0.0.1:{qgc_a}",
-                          "--states-out", str(tmp_path / "alpha.jsonl"), *common], tmp_path / "alpha.log")
+        primary = _start(
+            [
+                "gcs",
+                "--name",
+                "alpha",
+                "--zenoh-connect",
+                router,
+                "--mavlink-out",
+                f"udpout:127.0.0.1:{qgc_a}",
+                "--states-out",
+                str(tmp_path / "alpha.jsonl"),
+                *common,
+            ],
+            tmp_path / "alpha.log",
+        )
         procs.append(primary)
         _up(tmp_path / "alpha.log", procs)
-        procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{boats_port}", "--speed", str(SPEED),
-                             "--gcs-timeout", "30"], tmp_path / "sim.log"))
+        procs.append(
+            _start(
+                [
+                    "sim",
+                    "--boats",
+                    "2",
+                    "--gcs",
+                    f"udpout:127.0.0.1:{boats_port}",
+                    "--speed",
+                    str(SPEED),
+                    "--gcs-timeout",
+                    "30",
+                ],
+                tmp_path / "sim.log",
+            )
+        )
 
         def progressed() -> dict | None:
             last = _last_by_vessel(read_states(tmp_path / "alpha.jsonl"))
-            ok = len(last) == 2 and all(s.get("mission", {}).get("progress", 0) > 0.25 for s in last.values())
+            ok = len(last) == 2 and all(
+                s.get("mission", {}).get("progress", 0) > 0.25 for s in last.values()
+            )
             return last if ok else None
 
         _until(progressed, 120, procs, "both missions a quarter done under the primary")
         console_err = tmp_path / "console.err"
-        console = subprocess.Popen(PY + ["console", "--connect", router, "--fleet", FLEET, "--json"],
-                                   stdout=open(tmp_path / "console.jsonl", "w"), stderr=open(console_err, "w"))
+        console = subprocess.Popen(
+            PY + ["console", "--connect", router, "--fleet", FLEET, "--json"],
+            stdout=open(tmp_path / "console.jsonl", "w"),
+            stderr=open(console_err, "w"),
+        )
         procs.append(console)
-        _until(lambda: "owned by GCS 'alpha'" in console_err.read_text(), 30, procs, "the console sees alpha")
+        _until(
+            lambda: "owned by GCS 'alpha'" in console_err.read_text(),
+            30,
+            procs,
+            "the console sees alpha",
+        )
         assert {1, 2} <= set(seen_a) and not seen_b  # MAVLink out: the primary's only
         primary.kill()  # SIGKILL: no goodbye on the bus, its Zenoh session just ends
         primary.wait()
@@ -199,19 +344,30 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
 
         def finished() -> bool:
             last = _last_by_vessel(read_states(tmp_path / "bravo.jsonl"))
-            return len(last) == 2 and all(s.get("mission", {}).get("finished") for s in last.values())
+            return len(last) == 2 and all(
+                s.get("mission", {}).get("finished") for s in last.values()
+            )
 
         _until(finished, 180, procs, "both missions finished under the standby")
         # the console said who took over, and kept showing the same vessel ids
         assert "network 0: GCS 'bravo' took over from 'alpha' (term 2)" in console_err.read_text()
-        seen_after = {json.loads(line)["payload"]["vessel"] for line in (tmp_path / "console.jsonl").read_text().splitlines()
-                      if '"via":"sub"' in line and "/state" in line and json.loads(line)["recv_wall_s"] > killed_at + 1}
+        seen_after = {
+            json.loads(line)["payload"]["vessel"]
+            for line in (tmp_path / "console.jsonl").read_text().splitlines()
+            if '"via":"sub"' in line
+            and "/state" in line
+            and json.loads(line)["recv_wall_s"] > killed_at + 1
+        }
         assert seen_after == {1, 2}
         assert {1, 2} <= set(seen_b)  # a MAVLink client of the standby sees the same system ids
 
         # the old primary comes back: it finds its network owned and does not transmit
-        again = subprocess.run(PY + ["gcs", "--name", "alpha", "--zenoh-connect", router, "--duration", "20",
-                                     *common], capture_output=True, text=True, timeout=60)
+        again = subprocess.run(
+            PY + ["gcs", "--name", "alpha", "--zenoh-connect", router, "--duration", "20", *common],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert again.returncode == 2, again.stderr
         assert "network 0: already owned by GCS 'bravo' (term 2)" in again.stderr
     finally:
@@ -219,15 +375,19 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     summary = json.loads((tmp_path / "bravo.json").read_text())
     mesh = summary["mesh"]
     assert mesh["role"] == "primary" and mesh["term"] == 2 and mesh["takeovers"] == 1
-    print(f"\ntakeover {mesh['took_over_wall_s'] - killed_at:+.3f} s, the standby's first beacon "
-          f"{mesh['first_beacon_wall_s'] - killed_at:+.3f} s after the kill -9 of the primary")
+    print(
+        f"\ntakeover {mesh['took_over_wall_s'] - killed_at:+.3f} s, the standby's first beacon "
+        f"{mesh['first_beacon_wall_s'] - killed_at:+.3f} s after the kill -9 of the primary"
+    )
     vessels = {v["vessel"]: v for v in summary["vessels"]}
     assert sorted(vessels) == [1, 2]  # the same vessel ids as under the primary
     for vid, v in vessels.items():
         assert v["path"]["path_id"] == path_ids[vid]  # the primary's path, not a new one
         assert v["path"]["finished"]
         # nothing the boat had acknowledged holding before the kill was sent again
-        assert v["path"]["lowest_index_sent"] is None or v["path"]["lowest_index_sent"] >= held[vid], (vid, held)
+        assert (
+            v["path"]["lowest_index_sent"] is None or v["path"]["lowest_index_sent"] >= held[vid]
+        ), (vid, held)
     radio = json.loads(relay_stats.read_text())
     assert len(radio["gcs_peers"]) == 2  # both GCS radios were on the channel
     assert radio["gcs_overlaps"] == 0  # never did both transmit at once

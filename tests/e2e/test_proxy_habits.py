@@ -32,8 +32,10 @@ def _mission_file(path: Path) -> None:
     """QGC WPL 110: home, then the waypoints (frame 3: relative altitude)."""
     lat, lon = to_geodetic(WAYPOINTS_M[:, 0], WAYPOINTS_M[:, 1], ORIGIN)
     pts = [(ORIGIN.lat_deg, ORIGIN.lon_deg)] + list(zip(lat.tolist(), lon.tolist()))
-    lines = ["QGC WPL 110"] + [f"{k}\t{int(k == 0)}\t{0 if k == 0 else 3}\t16\t0\t0\t0\t0\t{a:.7f}\t{b:.7f}\t0\t1"
-                               for k, (a, b) in enumerate(pts)]
+    lines = ["QGC WPL 110"] + [
+        f"{k}\t{int(k == 0)}\t{0 if k == 0 else 3}\t16\t0\t0\t0\t0\t{a:.7f}\t{b:.7f}\t0\t1"
+        for k, (a, b) in enumerate(pts)
+    ]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -74,19 +76,33 @@ def test_a_read_only_set_is_refused_and_a_mission_ends_in_hold(tmp_path) -> None
             mp.send(f"setspeed {SLOW_MPS}")
             mp.expect(r"DO_CHANGE_SPEED: ACCEPTED")
             mp.expect(r"Mode HOLD", 90)  # nobody asked for it: the mission's end
-            ended = _wait_for(tmp_path, lambda p: p["mode"] == "HOLD" and p.get("mission", {}).get("finished"))
-            settled = _wait_for(tmp_path, lambda p: p["t_s"] >= ended["t_s"] + 10.0)  # 10 s of the boat's clock
+            ended = _wait_for(
+                tmp_path, lambda p: p["mode"] == "HOLD" and p.get("mission", {}).get("finished")
+            )
+            settled = _wait_for(
+                tmp_path, lambda p: p["t_s"] >= ended["t_s"] + 10.0
+            )  # 10 s of the boat's clock
         finally:
             mp.close()
     assert sdk == {"frame_class": 2, "set": "READ_ONLY", "cruise_mps": 2.0}
     assert ended["armed"] and ended["mission"]["path_id"] == 2  # the mission re-planned at SLOW_MPS
     # Judged once the boat follows the re-planned path (its progress on it reported) and has had
     # 5 s (its clock) to slow from the cruise speed it had on the first path.
-    on_2 = [p for p in _states(tmp_path) if p["schema"] == "oceano.state/1" and p["sysid"] == 2
-            and p.get("mission", {}).get("path_id") == 2 and p["mission"]["current_index"] > 0
-            and not p["mission"]["finished"]]
+    on_2 = [
+        p
+        for p in _states(tmp_path)
+        if p["schema"] == "oceano.state/1"
+        and p["sysid"] == 2
+        and p.get("mission", {}).get("path_id") == 2
+        and p["mission"]["current_index"] > 0
+        and not p["mission"]["finished"]
+    ]
     sailed = [p["speed_mps"] for p in on_2 if p["t_s"] >= on_2[0]["t_s"] + 5.0]
-    assert len(sailed) > 10 and max(sailed) < SLOW_MPS + 0.2 and np.median(sailed) > SLOW_MPS - 0.3, sailed
+    assert (
+        len(sailed) > 10 and max(sailed) < SLOW_MPS + 0.2 and np.median(sailed) > SLOW_MPS - 0.3
+    ), sailed
     assert settled["mode"] == "HOLD" and settled["armed"] and settled["speed_mps"] < 0.3
-    assert np.hypot(settled["x_m"] - WAYPOINTS_M[-1, 0], settled["y_m"] - WAYPOINTS_M[-1, 1]) < 3.0, settled
+    assert (
+        np.hypot(settled["x_m"] - WAYPOINTS_M[-1, 0], settled["y_m"] - WAYPOINTS_M[-1, 1]) < 3.0
+    ), settled
     assert "fence enabled" not in mp.text() and "fence breach" not in mp.text()

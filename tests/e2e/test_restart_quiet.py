@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Frame, FrameParser
 from gcs.demo import free_udp_port
 from gcs.tlog import read_tlog
@@ -27,13 +27,13 @@ from tests.procs import leg_mission, oceano_process, read_states, wait_until
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(420)]
 
-SPEED = 1.0  # in real time: at 5x a loaded machine (load 12-24 on 2 cores) misses slots of 3 boats even
+SPEED = (
+    1.0  # in real time: at 5x a loaded machine (load 12-24 on 2 cores) misses slots of 3 boats even
+)
 #: before the kill, and at 2x it could not finish the missions in time
 BOATS = (1, 2, 3)
 CYCLE_S = 1.0  # the plan's cycle (GCS seconds) for 3 boats at 5 Hz
 CHECKED_CYCLES = 40  # cycles of the restarted GCS whose frames are judged
-
-
 
 
 def _latest(path: Path) -> dict[int, dict]:
@@ -53,24 +53,71 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     missions = []
     for s in BOATS:
         f = tmp_path / f"m{s}.toml"
-        f.write_text(leg_mission((0.0, 25.0 * s), (60.0, 25.0 * s), (60.0, 25.0 * s + 20.0), name=f"boat {s}"))
+        f.write_text(
+            leg_mission(
+                (0.0, 25.0 * s), (60.0, 25.0 * s), (60.0, 25.0 * s + 20.0), name=f"boat {s}"
+            )
+        )
         missions += ["--mission", f"{s}:{f}"]
 
     def gcs_args(run: int) -> list[str]:
-        return ["gcs", "--link", f"udpin:127.0.0.1:{gcs_port}", "--no-zenoh", "--state-db", str(db),
-                "--tlog", str(tmp_path / f"run{run}.tlog"), "--states-out", str(tmp_path / f"run{run}.jsonl"),
-                "--summary-out", str(tmp_path / f"summary{run}.json"), "--time-scale", str(SPEED), "-v", *missions]
+        return [
+            "gcs",
+            "--link",
+            f"udpin:127.0.0.1:{gcs_port}",
+            "--no-zenoh",
+            "--state-db",
+            str(db),
+            "--tlog",
+            str(tmp_path / f"run{run}.tlog"),
+            "--states-out",
+            str(tmp_path / f"run{run}.jsonl"),
+            "--summary-out",
+            str(tmp_path / f"summary{run}.json"),
+            "--time-scale",
+            str(SPEED),
+            "-v",
+            *missions,
+        ]
 
-    with oceano_process("link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                        f"udpout:127.0.0.1:{gcs_port}", "--loss", "0.05", "--speed", str(SPEED), "--seed", "7",
-                        "--stats-json", str(tmp_path / "link.json"), log=tmp_path / "link.log") as link, \
-            oceano_process(*gcs_args(1), log=tmp_path / "gcs1.log") as first, \
-            oceano_process("sim", "--boats", str(len(BOATS)), "--gcs", f"udpout:127.0.0.1:{boats_port}", "--speed",
-                           str(SPEED), "--seed", "7", log=tmp_path / "sim.log") as sim:
+    with (
+        oceano_process(
+            "link",
+            "--boats-side",
+            f"udpin:127.0.0.1:{boats_port}",
+            "--gcs-side",
+            f"udpout:127.0.0.1:{gcs_port}",
+            "--loss",
+            "0.05",
+            "--speed",
+            str(SPEED),
+            "--seed",
+            "7",
+            "--stats-json",
+            str(tmp_path / "link.json"),
+            log=tmp_path / "link.log",
+        ) as link,
+        oceano_process(*gcs_args(1), log=tmp_path / "gcs1.log") as first,
+        oceano_process(
+            "sim",
+            "--boats",
+            str(len(BOATS)),
+            "--gcs",
+            f"udpout:127.0.0.1:{boats_port}",
+            "--speed",
+            str(SPEED),
+            "--seed",
+            "7",
+            log=tmp_path / "sim.log",
+        ) as sim,
+    ):
+
         def under_way() -> bool:
             latest = _latest(tmp_path / "run1.jsonl")
             return len(latest) == len(BOATS) and all(
-                0.25 < s.get("mission", {}).get("progress", 0) < 0.6 for s in latest.values())
+                0.25 < s.get("mission", {}).get("progress", 0) < 0.6 for s in latest.values()
+            )
+
         wait_until(under_way, "every mission a quarter done", [link, first, sim], timeout_s=120)
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
@@ -78,11 +125,19 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
         plans1 = re.findall(r"link plan (\d+): (\d+) vessels", (tmp_path / "gcs1.log").read_text())
         assert plans1 and plans1[-1][1] == str(len(BOATS))
         with oceano_process(*gcs_args(2), log=tmp_path / "gcs2.log") as second:
+
             def finished() -> bool:
                 latest = _latest(tmp_path / "run2.jsonl")
-                return len(latest) == len(BOATS) and all(s.get("mission", {}).get("finished")
-                                                         for s in latest.values())
-            wait_until(finished, "every mission finished after the restart", [link, second, sim], timeout_s=150)
+                return len(latest) == len(BOATS) and all(
+                    s.get("mission", {}).get("finished") for s in latest.values()
+                )
+
+            wait_until(
+                finished,
+                "every mission finished after the restart",
+                [link, second, sim],
+                timeout_s=150,
+            )
             second.send_signal(signal.SIGINT)
             second.wait(30)
         link.send_signal(signal.SIGINT)
@@ -96,8 +151,11 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     # (the simulated-clock test, tests/gcs/test_restart_restore.py, holds them to 0). Cycles are
     # the GCS's: 1 s of GCS time, 1 / SPEED s of the tlog's wall time.
     frames = [(t, f) for t, f in _frames(tmp_path / "run2.tlog") if f.sysid in BOATS]
-    plan_acks = sum(f.msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK and f.message.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
-                    for _, f in frames)
+    plan_acks = sum(
+        f.msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK
+        and f.message.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
+        for _, f in frames
+    )
     t0 = frames[0][0]
     cycle_wall_s = CYCLE_S / SPEED
     heard: dict[int, set[int]] = defaultdict(set)
@@ -110,10 +168,14 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     missing = {s: sum((b - a) % 256 - 1 for a, b in zip(seqs[s], seqs[s][1:])) for s in BOATS}
     loss = {s: missing[s] / (missing[s] + len(seqs[s])) for s in BOATS}
     link_stats = json.loads((tmp_path / "link.json").read_text())
-    print(f"restart: loss per boat over {CHECKED_CYCLES} cycles {loss}, cycles heard "
-          f"{ {s: len(heard[s]) for s in BOATS} }, link collisions (whole run) {link_stats.get('collisions')}")
+    print(
+        f"restart: loss per boat over {CHECKED_CYCLES} cycles {loss}, cycles heard "
+        f"{ {s: len(heard[s]) for s in BOATS} }, link collisions (whole run) {link_stats.get('collisions')}"
+    )
     log2 = (tmp_path / "gcs2.log").read_text()
-    lost, lost1 = (re.findall(r"vessel \d+ lost", (tmp_path / f"gcs{k}.log").read_text()) for k in (2, 1))
+    lost, lost1 = (
+        re.findall(r"vessel \d+ lost", (tmp_path / f"gcs{k}.log").read_text()) for k in (2, 1)
+    )
     print(f"restart: lost declarations {len(lost)} (before the kill: {len(lost1)})")
     # The same plan, restored, its phase taken from the boats; no plan made anew or sent again (no
     # boat acknowledged one), and nobody lost before every boat was found.
@@ -134,4 +196,3 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
         path, was = v["path"], before[v["vessel"]]["mission"]
         assert path["finished"] and path["path_id"] == was["path_id"]
         assert path["lowest_index_sent"] is None or path["lowest_index_sent"] >= was["held_end"]
-

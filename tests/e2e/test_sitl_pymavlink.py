@@ -12,10 +12,8 @@ import time
 
 import pytest
 
-from dialect._generated import oceano as mav
-
+import dialect as mav
 from tests.procs import free_udp_port, sim_process
-
 
 ORIGIN = (57.0525, 9.9270)
 
@@ -41,7 +39,9 @@ class Client:
         self.mav.seq = (self.mav.seq + 1) % 256
 
     def heartbeat(self) -> None:
-        self.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+        self.send(
+            mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+        )
         self.last_hb = time.monotonic()
 
     def wait(self, predicate, timeout_s: float = 10.0):
@@ -52,7 +52,7 @@ class Client:
                 self.heartbeat()
             try:
                 data, addr = self.sock.recvfrom(4096)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             self.peer = addr
             msgs = self.mav.parse_buffer(data) or []
@@ -64,8 +64,10 @@ class Client:
         raise AssertionError(f"nothing matched within {timeout_s} s")
 
     def wait_type(self, name: str, timeout_s: float = 10.0, **fields):
-        return self.wait(lambda m: m.get_type() == name and all(getattr(m, k) == v for k, v in fields.items()),
-                         timeout_s)
+        return self.wait(
+            lambda m: m.get_type() == name and all(getattr(m, k) == v for k, v in fields.items()),
+            timeout_s,
+        )
 
     def command(self, command: int, *params: float):
         p = list(params) + [0.0] * (7 - len(params))
@@ -84,9 +86,24 @@ def _items() -> list:
     out = []
     for seq, (n, e) in enumerate(legs):
         x, y = _point(n, e)
-        out.append(mav.MAVLink_mission_item_int_message(
-            1, 1, seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if seq else mav.MAV_FRAME_GLOBAL_INT,
-            mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 2.0, 0.0, 0.0, x, y, 0.0))
+        out.append(
+            mav.MAVLink_mission_item_int_message(
+                1,
+                1,
+                seq,
+                mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT if seq else mav.MAV_FRAME_GLOBAL_INT,
+                mav.MAV_CMD_NAV_WAYPOINT,
+                0,
+                1,
+                0.0,
+                2.0,
+                0.0,
+                0.0,
+                x,
+                y,
+                0.0,
+            )
+        )
     return out
 
 
@@ -96,10 +113,21 @@ def test_pymavlink_client_uploads_flies_and_downloads_a_mission():
     port = free_udp_port()
     client = Client(port)
     try:
-        with sim_process("--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                         "--origin", f"{ORIGIN[0]},{ORIGIN[1]}") as proc:
+        with sim_process(
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            "10",
+            "--origin",
+            f"{ORIGIN[0]},{ORIGIN[1]}",
+        ) as proc:
             hb = client.wait_type("HEARTBEAT", timeout_s=20.0)
-            assert (hb.type, hb.autopilot) == (mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA)
+            assert (hb.type, hb.autopilot) == (
+                mav.MAV_TYPE_SURFACE_BOAT,
+                mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            )
             assert hb.custom_mode == 4 and not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
             assert hb.get_srcSystem() == 1
 
@@ -122,20 +150,31 @@ def test_pymavlink_client_uploads_flies_and_downloads_a_mission():
                 got.append(client.wait_type("MISSION_ITEM_INT", seq=seq))
             client.send(mav.MAVLink_mission_ack_message(1, 1, mav.MAV_MISSION_ACCEPTED))
             fields = ("seq", "frame", "command", "x", "y", "param2")
-            assert [[getattr(m, f) for f in fields] for m in got] == [[getattr(m, f) for f in fields] for m in items]
+            assert [[getattr(m, f) for f in fields] for m in got] == [
+                [getattr(m, f) for f in fields] for m in items
+            ]
 
             # Commands: an unknown one is refused out loud; REQUEST_MESSAGE is answered.
             assert client.command(31010).result == mav.MAV_RESULT_UNSUPPORTED
-            assert client.command(mav.MAV_CMD_REQUEST_MESSAGE, 242).result == mav.MAV_RESULT_ACCEPTED
+            assert (
+                client.command(mav.MAV_CMD_REQUEST_MESSAGE, 242).result == mav.MAV_RESULT_ACCEPTED
+            )
             home = client.wait_type("HOME_POSITION")
             assert abs(home.latitude * 1e-7 - ORIGIN[0]) < 1e-4
             client.send(mav.MAVLink_param_request_list_message(1, 1))
             pv = client.wait_type("PARAM_VALUE")
             assert pv.param_count >= 5
 
-            assert client.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mav.MAV_RESULT_ACCEPTED
-            assert client.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10).result \
+            assert (
+                client.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1).result
                 == mav.MAV_RESULT_ACCEPTED
+            )
+            assert (
+                client.command(
+                    mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10
+                ).result
+                == mav.MAV_RESULT_ACCEPTED
+            )
             assert client.command(mav.MAV_CMD_MISSION_START, 0, 0).result == mav.MAV_RESULT_ACCEPTED
             hb = client.wait(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 10)
             assert hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
@@ -144,8 +183,12 @@ def test_pymavlink_client_uploads_flies_and_downloads_a_mission():
             for _ in range(len(items) - 1):
                 reached.append(client.wait_type("MISSION_ITEM_REACHED", timeout_s=40.0).seq)
             assert reached == [1, 2, 3]
-            current = client.wait(lambda m: m.get_type() == "MISSION_CURRENT" and m.mission_state
-                                  == mav.MISSION_STATE_COMPLETE)
+            current = client.wait(
+                lambda m: (
+                    m.get_type() == "MISSION_CURRENT"
+                    and m.mission_state == mav.MISSION_STATE_COMPLETE
+                )
+            )
             assert current.total == len(items) - 1
             pos = client.wait_type("GLOBAL_POSITION_INT")
             last_lat, last_lon = items[-1].x * 1e-7, items[-1].y * 1e-7

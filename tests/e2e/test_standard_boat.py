@@ -9,11 +9,10 @@ its own filtered estimate, which the fused track matches rather than beats).
 
 from __future__ import annotations
 
-
 import pytest
 
-from tests.procs import mavlink_listener
 from gcs.demo import DemoConfig, free_tcp_port, run_demo
+from tests.procs import mavlink_listener
 
 pytestmark = pytest.mark.e2e
 
@@ -22,8 +21,18 @@ pytestmark = pytest.mark.e2e
 def mixed(tmp_path_factory):
     out = tmp_path_factory.mktemp("mixed")
     with mavlink_listener() as (port, seen):
-        cfg = DemoConfig(boats=1, standard_boats=1, loss=0.05, speed=10.0, duration_s=2400.0, out=out, consoles=1,
-                         late_console=False, zenoh_port=free_tcp_port(), mavlink_out_port=port)
+        cfg = DemoConfig(
+            boats=1,
+            standard_boats=1,
+            loss=0.05,
+            speed=10.0,
+            duration_s=2400.0,
+            out=out,
+            consoles=1,
+            late_console=False,
+            zenoh_port=free_tcp_port(),
+            mavlink_out_port=port,
+        )
         summary = run_demo(cfg, log=lambda m: None)
     return cfg, summary, seen
 
@@ -64,5 +73,7 @@ def test_the_standard_channel_costs_what_the_budget_says(mixed) -> None:
     from dialect.budget import LinkParams, standard_boat
 
     std = summary["link_std"]
-    per_s = std["per_side"]["boats"]["sent"] and std["throughput_bytes_per_s"]  # simulated s already
+    per_s = (
+        std["per_side"]["boats"]["sent"] and std["throughput_bytes_per_s"]
+    )  # simulated s already
     assert per_s == pytest.approx(standard_boat(LinkParams()).bytes_per_boat_s, rel=0.35)

@@ -24,7 +24,9 @@ def test_zero_drag_is_the_white_jerk_model():
     m = DragModel((0.0, 0.0, 0.0), (q, q, q))
     F, Q = m.transition(T)
     np.testing.assert_allclose(F[:3, :3], [[1, T, T * T / 2], [0, 1, T], [0, 0, 1]], rtol=1e-15)
-    expect = q * np.array([[T**5 / 20, T**4 / 8, T**3 / 6], [T**4 / 8, T**3 / 3, T**2 / 2], [T**3 / 6, T**2 / 2, T]])
+    expect = q * np.array(
+        [[T**5 / 20, T**4 / 8, T**3 / 6], [T**4 / 8, T**3 / 3, T**2 / 2], [T**3 / 6, T**2 / 2, T]]
+    )
     np.testing.assert_allclose(Q[:3, :3], expect, rtol=1e-14)
 
 

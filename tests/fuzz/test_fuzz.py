@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from dialect.fuzz import cases
-from dialect.stream import Frame, FrameParser
 import math
 
+from dialect.fuzz import cases
+from dialect.stream import Frame, FrameParser
 from gcs.core import GcsCore, Publish
 
 N = 100_000
@@ -36,7 +36,10 @@ def test_gcs_ingest_survives_every_message_id_with_random_payloads() -> None:
             if isinstance(a, Publish) and a.what == "state":
                 states += 1
                 # Nothing invalid reaches the estimate, whatever the attacker's clock does.
-                assert all(math.isfinite(a.payload[k]) for k in ("x_m", "y_m", "sigma_pos_m", "heading_rad"))
+                assert all(
+                    math.isfinite(a.payload[k])
+                    for k in ("x_m", "y_m", "sigma_pos_m", "heading_rad")
+                )
         if k % 5000 == 0:
             core.tick(k * 0.001)
     p = core.parser("fuzz")

@@ -18,7 +18,9 @@ OTHER = bytes(range(7, 39))
 T0_UNIX = 1.8e9
 
 
-def _frames(sysid: int, key: bytes | None = None, n: int = 10, clock=lambda: T0_UNIX, x_m: float = 0.0) -> list:
+def _frames(
+    sysid: int, key: bytes | None = None, n: int = 10, clock=lambda: T0_UNIX, x_m: float = 0.0
+) -> list:
     enc = Encoder(sysid, 1, signing_key=key, clock=clock)
     samples = [dataclasses.replace(s, x_m=s.x_m + x_m) for s in realistic_samples(n)]
     return [enc.encode(b) for b in dm.split_batches(samples, 5)]
@@ -71,7 +73,9 @@ def test_an_unsigned_frame_in_a_signing_vessels_name_is_a_downgrade_and_moves_no
         core.receive("radio", ("spoofer", 9), f, 1.5)
     assert core.refused["downgrade"] == 2
     assert core.registry.vessels[1].addr == ("boat", 1)  # the uplink still goes to the boat
-    assert abs(float(core.vessels[1].fused.x_m) - realistic_samples(10)[-1].x_m) < 5  # not 4.2 km away
+    assert (
+        abs(float(core.vessels[1].fused.x_m) - realistic_samples(10)[-1].x_m) < 5
+    )  # not 4.2 km away
     for f in _frames(7, None):  # a stock boat without a key is the link's explicit choice
         core.receive("radio", ("stock", 7), f, 2.0)
     assert 7 in core.vessels
@@ -96,7 +100,9 @@ def test_a_signed_timestamp_far_ahead_of_the_wall_clock_is_refused() -> None:
     for f in _frames(1, FLEET, clock=lambda: wall[0] + 365 * 86400):  # a key holder a year ahead
         core.receive("radio", "ahead", f, 1.0)
     assert core.refused["future"] == 2 and 1 not in core.vessels
-    for f in _frames(1, FLEET, clock=lambda: wall[0] + 2.0):  # the genuine boat, a little ahead: fine
+    for f in _frames(
+        1, FLEET, clock=lambda: wall[0] + 2.0
+    ):  # the genuine boat, a little ahead: fine
         core.receive("radio", "boat", f, 1.0)
     assert core.vessels[1].samples == 10
 
@@ -154,7 +160,9 @@ def test_a_stretched_cycle_keeps_the_frames_the_lost_timeout_allows() -> None:
             if not (sysid == 1 and k in (2, 3, 6, 7, 8)):
                 core.receive("l", ("h", sysid), _frames(sysid, n=5)[0], k * cycle - 0.01)
         for t in (k * cycle, (k + 0.5) * cycle):
-            lost.update({(a.vid, k): t for a in core.tick(t) if type(a).__name__ == "Alive" and not a.alive})
+            lost.update(
+                {(a.vid, k): t for a in core.tick(t) if type(a).__name__ == "Alive" and not a.alive}
+            )
     assert list(lost) == [(1, 8)] and np.isclose(lost[(1, 8)], 8.5 * cycle)
 
 
@@ -165,4 +173,8 @@ def test_a_path_ack_past_the_paths_end_is_taken_only_up_to_it() -> None:
     core.command({"verb": "assign", "vessel": 3, "waypoints": [[0, 0], [60, 0]]}, 0.0)
     path = core.vessels[3].path
     core.receive("l", "b", enc.encode(dm.PathAck(path.path_id, 0, 571, 570)), 1.0)
-    assert path.current_index == path.total - 1 and path.held_end == path.total and path.acks_clamped == 1
+    assert (
+        path.current_index == path.total - 1
+        and path.held_end == path.total
+        and path.acks_clamped == 1
+    )

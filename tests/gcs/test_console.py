@@ -26,9 +26,18 @@ WAIT_S = 15.0
 
 
 def _state(sysid: int, **extra) -> dict:
-    state = {"schema": "oceano.state/1", "sysid": sysid, "kind": "oceano",
-             "x_m": 123.4, "y_m": -56.7, "lat_deg": 57.048123, "lon_deg": 9.919876,
-             "speed_mps": 1.95, "heading_rad": 0.0, "sigma_pos_m": 0.52}
+    state = {
+        "schema": "oceano.state/1",
+        "sysid": sysid,
+        "kind": "oceano",
+        "x_m": 123.4,
+        "y_m": -56.7,
+        "lat_deg": 57.048123,
+        "lon_deg": 9.919876,
+        "speed_mps": 1.95,
+        "heading_rad": 0.0,
+        "sigma_pos_m": 0.52,
+    }
     state.update(extra)
     return state
 
@@ -50,8 +59,23 @@ def test_render_shows_the_numbers_of_each_vessel():
     view.liveliness("oceano/f/vessel/2/alive", True)
     table = view.render(102.0)
     cells = _row(table, 2).split()
-    assert cells == ["2", "oceano", "123.4", "-56.7", "57.048123", "9.919876", "1.95",
-                     "90.0", "0.52", "3.1", "3/12", "25%", "1.5", "-", "alive"]  # "-": no GCS claims
+    assert cells == [
+        "2",
+        "oceano",
+        "123.4",
+        "-56.7",
+        "57.048123",
+        "9.919876",
+        "1.95",
+        "90.0",
+        "0.52",
+        "3.1",
+        "3/12",
+        "25%",
+        "1.5",
+        "-",
+        "alive",
+    ]  # "-": no GCS claims
     assert "compass" in table.splitlines()[0]  # says which heading convention
 
 
@@ -99,7 +123,7 @@ def test_unknown_schema_and_foreign_keys_are_counted_not_applied():
     assert not view.apply("oceano/other/vessel/1/state", _state(1), 1.0)
     assert not view.apply("oceano/f/vessel/1/battery", _state(1), 1.0)
     assert not view.apply("oceano/f/vessel/1/state", [1, 2], 1.0)
-    assert view.unknown_schema == 3
+    assert sum(n for reason, n in view.ignored.items() if reason.startswith("schema:")) == 3
     assert view.ignored["foreign_key"] == 2 and view.ignored["not_object"] == 1
     assert view.vessels == {} and view.applied == 0
     assert "schema:oceano.state/2 1" in view.render(2.0)
@@ -115,8 +139,11 @@ def test_older_stamp_does_not_overwrite_a_newer_payload():
 
 def test_mission_progress_from_flat_fields_or_the_path():
     view = FleetView("f")
-    view.apply("oceano/f/vessel/5/path", {"schema": "oceano.path/1", "active_index": 1,
-                                          "points": [[0, 0], [1, 0], [1, 1], [0, 1]]}, 1.0)
+    view.apply(
+        "oceano/f/vessel/5/path",
+        {"schema": "oceano.path/1", "active_index": 1, "points": [[0, 0], [1, 0], [1, 1], [0, 1]]},
+        1.0,
+    )
     row = _row(view.render(1.0), 5)
     assert "1/4  25%" in row
     assert row.split()[1:10] == ["-"] * 9  # no state yet: every state cell is blank
@@ -130,16 +157,27 @@ def test_mission_progress_from_flat_fields_or_the_path():
 
 
 def test_an_empty_fleet_says_which_fleets_are_on_the_bus():
-    keys = ["oceano/limfjord/vessel/1/alive", "oceano/limfjord/vessel/2/alive",
-            "oceano/limfjord/vessel/2/state", "oceano/kattegat/vessel/2017/alive",
-            "oceano/default/vessel/x/alive", "elsewhere/a/b"]
+    keys = [
+        "oceano/limfjord/vessel/1/alive",
+        "oceano/limfjord/vessel/2/alive",
+        "oceano/limfjord/vessel/2/state",
+        "oceano/kattegat/vessel/2017/alive",
+        "oceano/default/vessel/x/alive",
+        "elsewhere/a/b",
+    ]
     assert fleets_on_bus(keys) == {"kattegat": 1, "limfjord": 2}
     view = FleetView("default")
     assert view.hint() is None  # not asked yet
     hint = view.saw_fleets(keys)
-    assert hint == "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (2 vessels)"
+    assert (
+        hint
+        == "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (2 vessels)"
+    )
     assert view.render(0.0).splitlines()[-1] == hint
-    assert FleetView("x").saw_fleets([]) == "no vessel of fleet 'x', and no other fleet visible on the bus"
+    assert (
+        FleetView("x").saw_fleets([])
+        == "no vessel of fleet 'x', and no other fleet visible on the bus"
+    )
     view.apply("oceano/default/vessel/4/state", _state(4), 1.0)
     assert view.hint() is None and hint not in view.render(1.0)
 
@@ -199,8 +237,11 @@ def proc_cleanup():
 
 
 def _states(records: list, via: str | None = None) -> list[dict]:
-    return [r["payload"] for r in records
-            if r["key"].endswith("/state") and (via is None or r["via"] == via)]
+    return [
+        r["payload"]
+        for r in records
+        if r["key"].endswith("/state") and (via is None or r["via"] == via)
+    ]
 
 
 def test_console_json_gets_the_fleet_then_every_put(proc_cleanup):
@@ -210,9 +251,11 @@ def test_console_json_gets_the_fleet_then_every_put(proc_cleanup):
             bus.declare_alive(sysid)
             bus.put_state(sysid, _state(sysid, n=-1))
         proc = subprocess.Popen(
-            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json",
-                    "--duration", "6"),
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json", "--duration", "6"),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         proc_cleanup.append(proc)
         reader = LineReader(proc)
         records: list = []
@@ -229,7 +272,8 @@ def test_console_json_gets_the_fleet_then_every_put(proc_cleanup):
         assert reader.until(lambda r: len(_states(r, "sub")) == 3 * rounds, records)
         bus.undeclare_alive(2)
         assert reader.until(
-            lambda r: any(x.get("alive") is False and "/2/alive" in x["key"] for x in r), records)
+            lambda r: any(x.get("alive") is False and "/2/alive" in x["key"] for x in r), records
+        )
         assert reader.to_eof(records)
         assert proc.wait(WAIT_S) == 0  # --duration ended it
     subs = _states(records, "sub")
@@ -249,9 +293,11 @@ def test_console_reconnects_when_the_router_comes_back(proc_cleanup):
         bus.declare_alive(7)
         bus.put_state(7, _state(7, n=0))
         proc = subprocess.Popen(
-            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json",
-                    "--duration", "12"),
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json", "--duration", "12"),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         proc_cleanup.append(proc)
         reader = LineReader(proc)
         assert reader.until(lambda r: len(_states(r, "get")) == 1, records)
@@ -260,19 +306,20 @@ def test_console_reconnects_when_the_router_comes_back(proc_cleanup):
     assert reader.until(lambda r: any(x.get("alive") is False for x in r), records)
     with FleetBus(BusConfig(fleet="t", listen=(endpoint,))) as again:
         # Put while the console is still away: it learns the path by re-querying.
-        again.put_path(7, {"points": [[0, 0], [9, 9]], "active_index": 0})
+        again.put(7, "path", {"points": [[0, 0], [9, 9]], "active_index": 0})
         again.declare_alive(7)
         assert reader.until(lambda r: any(x["key"].endswith("/path") for x in r), records)
         n = 1
         deadline = time.monotonic() + WAIT_S
-        while not reader.until(lambda r: any(p.get("n", 0) >= 1 for p in _states(r, "sub")),
-                               records, timeout_s=0.1):
+        while not reader.until(
+            lambda r: any(p.get("n", 0) >= 1 for p in _states(r, "sub")), records, timeout_s=0.1
+        ):
             again.put_state(7, _state(7, n=n))
             n += 1
             assert time.monotonic() < deadline
         assert reader.until(
-            lambda r: [x.get("alive") for x in r if x["via"] == "liveliness"][-1] is True,
-            records)
+            lambda r: [x.get("alive") for x in r if x["via"] == "liveliness"][-1] is True, records
+        )
     proc.kill()
     path = [r for r in records if r["key"].endswith("/path")][0]
     assert path["payload"]["points"] == [[0, 0], [9, 9]]
@@ -284,11 +331,14 @@ def test_console_once_prints_a_table_with_every_vessel(proc_cleanup):
         for sysid in (3, 11, 42):
             bus.declare_alive(sysid)
             bus.put_state(sysid, _state(sysid, x_m=float(sysid) * 10.0))
-            bus.put_link(sysid, {"loss": 0.5})
+            bus.put(sysid, "link", {"loss": 0.5})
         bus.undeclare_alive(42)
         out = subprocess.run(
             _oceano("console", "--connect", endpoint, "--fleet", "t", "--once"),
-            capture_output=True, text=True, timeout=WAIT_S)
+            capture_output=True,
+            text=True,
+            timeout=WAIT_S,
+        )
     assert out.returncode == 0, out.stderr
     for sysid in (3, 11, 42):
         cells = _row(out.stdout, sysid).split()
@@ -300,22 +350,35 @@ def test_console_once_prints_a_table_with_every_vessel(proc_cleanup):
 def test_console_without_a_router_exits_2():
     out = subprocess.run(
         _oceano("console", "--connect", free_endpoint(), "--once", "--wait", "0.2"),
-        capture_output=True, text=True, timeout=WAIT_S)
+        capture_output=True,
+        text=True,
+        timeout=WAIT_S,
+    )
     assert out.returncode == 2
     assert "cannot connect" in out.stderr
 
 
 def test_console_with_an_endpoint_without_protocol_says_the_expected_form():
-    out = subprocess.run(_oceano("console", "--connect", "127.0.0.1:7447", "--once"),
-                         capture_output=True, text=True, timeout=WAIT_S)
+    out = subprocess.run(
+        _oceano("console", "--connect", "127.0.0.1:7447", "--once"),
+        capture_output=True,
+        text=True,
+        timeout=WAIT_S,
+    )
     assert out.returncode == 2
-    assert out.stderr == ("oceano console: --connect '127.0.0.1:7447': no protocol; "
-                          "a Zenoh endpoint is PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447\n")
+    assert out.stderr == (
+        "oceano console: --connect '127.0.0.1:7447': no protocol; "
+        "a Zenoh endpoint is PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447\n"
+    )
 
 
 def test_console_with_a_bad_cfg_value_says_so_in_one_line_without_rust_paths():
-    out = subprocess.run(_oceano("console", "--connect", free_endpoint(), "--cfg", "mode:peer", "--once"),
-                         capture_output=True, text=True, timeout=WAIT_S)
+    out = subprocess.run(
+        _oceano("console", "--connect", free_endpoint(), "--cfg", "mode:peer", "--once"),
+        capture_output=True,
+        text=True,
+        timeout=WAIT_S,
+    )
     assert out.returncode == 2
     assert out.stderr.count("\n") == 1 and ".rs" not in out.stderr and "Json5Err" not in out.stderr
     assert "mode=peer: expected" in out.stderr
@@ -341,8 +404,12 @@ def test_console_once_of_an_absent_fleet_names_the_fleets_on_the_bus():
     endpoint = free_endpoint()
     limfjord, kattegat = _other_fleets(endpoint)
     try:
-        out = subprocess.run(_oceano("console", "--connect", endpoint, "--once", "--wait", "2"),
-                             capture_output=True, text=True, timeout=WAIT_S)
+        out = subprocess.run(
+            _oceano("console", "--connect", endpoint, "--once", "--wait", "2"),
+            capture_output=True,
+            text=True,
+            timeout=WAIT_S,
+        )
     finally:
         kattegat.close()
         limfjord.close()
@@ -354,15 +421,20 @@ def test_console_json_of_an_absent_fleet_says_so_on_stderr_after_the_wait(proc_c
     endpoint = free_endpoint()
     limfjord, kattegat = _other_fleets(endpoint)
     try:
-        out = subprocess.run(_oceano("console", "--connect", endpoint, "--json", "--wait", "0.5",
-                                     "--duration", "2"),
-                             capture_output=True, text=True, timeout=WAIT_S)
+        out = subprocess.run(
+            _oceano("console", "--connect", endpoint, "--json", "--wait", "0.5", "--duration", "2"),
+            capture_output=True,
+            text=True,
+            timeout=WAIT_S,
+        )
     finally:
         kattegat.close()
         limfjord.close()
     assert out.returncode == 0, out.stderr
     assert out.stdout == ""  # nothing of fleet 'default'
-    assert out.stderr.splitlines().count(f"oceano console: {HINT}") == 1  # said once, not every sweep
+    assert (
+        out.stderr.splitlines().count(f"oceano console: {HINT}") == 1
+    )  # said once, not every sweep
 
 
 def test_command_cli_exit_codes_follow_the_reply():
@@ -371,30 +443,48 @@ def test_command_cli_exit_codes_follow_the_reply():
     def handler(payload: dict) -> dict:
         if payload.get("fail"):
             raise LookupError(f"sysid={payload.get('sysid')}: no such vessel")
-        return {"verb": payload["verb"], "sysid": payload.get("sysid"),
-                "speed_mps": payload.get("speed_mps")}
+        return {
+            "verb": payload["verb"],
+            "sysid": payload.get("sysid"),
+            "speed_mps": payload.get("speed_mps"),
+        }
 
     with FleetBus(BusConfig(fleet="t", listen=(endpoint,))) as bus:
         bus.serve_commands(handler)
         base = ("--connect", endpoint, "--fleet", "t")
-        ok = subprocess.run(_oceano("command", "hold", "--json", "--sysid", "2", "--arg", "speed_mps=1.5",
-                                    *base), capture_output=True, text=True, timeout=WAIT_S)
-        failed = subprocess.run(_oceano("command", "hold", "--json", "--sysid", "9", "--arg", "fail=true", *base),
-                                capture_output=True, text=True, timeout=WAIT_S)
+        ok = subprocess.run(
+            _oceano("command", "hold", "--json", "--sysid", "2", "--arg", "speed_mps=1.5", *base),
+            capture_output=True,
+            text=True,
+            timeout=WAIT_S,
+        )
+        failed = subprocess.run(
+            _oceano("command", "hold", "--json", "--sysid", "9", "--arg", "fail=true", *base),
+            capture_output=True,
+            text=True,
+            timeout=WAIT_S,
+        )
     assert ok.returncode == 0, ok.stderr
-    assert json.loads(ok.stdout) == {"ok": True, "result": {"verb": "hold", "sysid": 2,
-                                                            "speed_mps": 1.5}}
+    assert json.loads(ok.stdout) == {
+        "ok": True,
+        "result": {"verb": "hold", "sysid": 2, "speed_mps": 1.5},
+    }
     assert failed.returncode == 1
-    assert json.loads(failed.stdout)["error"] == {"type": "LookupError",
-                                                  "message": "sysid=9: no such vessel"}
+    assert json.loads(failed.stdout)["error"] == {
+        "type": "LookupError",
+        "message": "sysid=9: no such vessel",
+    }
 
 
 def test_command_cli_times_out_with_exit_2_when_nobody_serves_commands():
     endpoint = free_endpoint()
     with FleetBus(BusConfig(fleet="t", listen=(endpoint,))):
-        out = subprocess.run(_oceano("command", "hold", "--connect", endpoint, "--fleet", "t",
-                                     "--timeout", "0.5"),
-                             capture_output=True, text=True, timeout=WAIT_S)
+        out = subprocess.run(
+            _oceano("command", "hold", "--connect", endpoint, "--fleet", "t", "--timeout", "0.5"),
+            capture_output=True,
+            text=True,
+            timeout=WAIT_S,
+        )
     assert out.returncode == 2
     assert "no reply" in out.stderr
 
@@ -403,19 +493,29 @@ def test_the_table_names_each_vessels_gcs_and_lists_a_takeover():
     view = FleetView("f")
     for vid in (1, 1001):
         view.apply(f"oceano/f/vessel/{vid}/state", _state(vid), 10.0)
-    assert view.gcs_token("oceano/f/gcs/alpha/owns/0/1", True) == ["network 0: owned by GCS 'alpha' (term 1)"]
-    assert view.gcs_token("oceano/f/gcs/bravo/owns/1/1", True) == ["network 1: owned by GCS 'bravo' (term 1)"]
+    assert view.gcs_token("oceano/f/gcs/alpha/owns/0/1", True) == [
+        "network 0: owned by GCS 'alpha' (term 1)"
+    ]
+    assert view.gcs_token("oceano/f/gcs/bravo/owns/1/1", True) == [
+        "network 1: owned by GCS 'bravo' (term 1)"
+    ]
     assert view.gcs_token("oceano/f/gcs/alpha/alive", True) == []
     table = view.render(11.0)
     assert _row(table, 1).split()[-2] == "alpha" and _row(table, 1001).split()[-2] == "bravo"
     # alpha dies; bravo's standby... here bravo itself takes network 0 over in term 2
-    assert view.gcs_token("oceano/f/gcs/alpha/owns/0/1", False) == ["network 0: no GCS owns it now ('alpha' gone)"]
+    assert view.gcs_token("oceano/f/gcs/alpha/owns/0/1", False) == [
+        "network 0: no GCS owns it now ('alpha' gone)"
+    ]
     assert _row(view.render(11.0), 1).split()[-2] == "-"
     assert view.gcs_token("oceano/f/gcs/bravo/owns/0/2", True) == [
-        "network 0: GCS 'bravo' took over from 'alpha' (term 2)"]
+        "network 0: GCS 'bravo' took over from 'alpha' (term 2)"
+    ]
     table = view.render(12.0)
     assert _row(table, 1).split()[-2] == "bravo"
     assert table.splitlines()[-1] == "gcs: network 0: GCS 'bravo' took over from 'alpha' (term 2)"
     # a lower-term claim of a network already owned does not change its owner
     assert view.gcs_token("oceano/f/gcs/charlie/owns/0/1", True) == []
-    assert view.gcs_token("oceano/f/gcs/x/owns/zero/1", True) == [] and view.ignored["foreign_key"] == 1
+    assert (
+        view.gcs_token("oceano/f/gcs/x/owns/zero/1", True) == []
+        and view.ignored["foreign_key"] == 1
+    )

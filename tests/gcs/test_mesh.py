@@ -15,7 +15,9 @@ from simulator.radio import RadioChannel, RadioParams
 
 
 def test_the_higher_term_then_the_smaller_name_owns_a_network():
-    owners = winners([Claim(0, 1, "alpha"), Claim(0, 2, "bravo"), Claim(1, 1, "delta"), Claim(1, 1, "charlie")])
+    owners = winners(
+        [Claim(0, 1, "alpha"), Claim(0, 2, "bravo"), Claim(1, 1, "delta"), Claim(1, 1, "charlie")]
+    )
     assert owners == {0: Claim(0, 2, "bravo"), 1: Claim(1, 1, "charlie")}
 
 
@@ -51,13 +53,19 @@ def test_of_two_claims_in_one_term_the_newer_yields_and_two_new_ones_both_do():
     old.claimed(0.0)
     new.claimed(100.0)
     # the newcomer's start-up check missed zulu: it yields, whatever the names; zulu keeps it
-    assert new.on_event(ClaimSeen(Claim(0, 1, "zulu"), True), 100.5) == [Fenced(Claim(0, 1, "zulu"))]
-    assert old.on_event(ClaimSeen(Claim(0, 1, "alpha"), True), 100.5) == [ClaimConflict(Claim(0, 1, "alpha"))]
+    assert new.on_event(ClaimSeen(Claim(0, 1, "zulu"), True), 100.5) == [
+        Fenced(Claim(0, 1, "zulu"))
+    ]
+    assert old.on_event(ClaimSeen(Claim(0, 1, "alpha"), True), 100.5) == [
+        ClaimConflict(Claim(0, 1, "alpha"))
+    ]
     assert new.fenced == {0} and old.fenced == set()
     a, b = MeshRole("a", frozenset({0})), MeshRole("b", frozenset({0}))
     a.claimed(0.0)
     b.claimed(0.1)
-    assert a.on_event(ClaimSeen(Claim(0, 1, "b"), True), 0.2) and b.on_event(ClaimSeen(Claim(0, 1, "a"), True), 0.2)
+    assert a.on_event(ClaimSeen(Claim(0, 1, "b"), True), 0.2) and b.on_event(
+        ClaimSeen(Claim(0, 1, "a"), True), 0.2
+    )
     assert a.fenced == b.fenced == {0}  # started at once: neither transmits
 
 
@@ -78,22 +86,43 @@ def test_a_command_for_a_vessel_another_gcs_owns_is_refused_naming_it():
 def test_merged_status_lists_each_vessel_once_from_its_owner():
     owned = {0: Claim(0, 1, "alpha"), 1: Claim(1, 1, "bravo")}
     replies = {
-        "alpha": {"ok": True, "result": {"vessels": [{"vessel": 1, "network": 0, "mode": "AUTO"}],
-                                         "plans": {"0": {"plan_id": 3}}, "stats": {"frames": 10}}},
-        "bravo": {"ok": True, "result": {"vessels": [{"vessel": 1001, "network": 1}, {"vessel": 1, "network": 0,
-                                                                                       "mode": "stale"}],
-                                         "plans": {"1": {"plan_id": 1}, "0": {"plan_id": 1}}, "stats": {"frames": 5}}},
+        "alpha": {
+            "ok": True,
+            "result": {
+                "vessels": [{"vessel": 1, "network": 0, "mode": "AUTO"}],
+                "plans": {"0": {"plan_id": 3}},
+                "stats": {"frames": 10},
+            },
+        },
+        "bravo": {
+            "ok": True,
+            "result": {
+                "vessels": [
+                    {"vessel": 1001, "network": 1},
+                    {"vessel": 1, "network": 0, "mode": "stale"},
+                ],
+                "plans": {"1": {"plan_id": 1}, "0": {"plan_id": 1}},
+                "stats": {"frames": 5},
+            },
+        },
         "charlie": {"ok": False, "error": {"type": "CommandTimeout", "message": "slow"}},
     }
     merged = merge_replies("status", replies, owned)
     r = merged["result"]
     assert merged["ok"] is True
-    assert [(v["vessel"], v["gcs"], v.get("mode")) for v in r["vessels"]] == [(1, "alpha", "AUTO"), (1001, "bravo", None)]
+    assert [(v["vessel"], v["gcs"], v.get("mode")) for v in r["vessels"]] == [
+        (1, "alpha", "AUTO"),
+        (1001, "bravo", None),
+    ]
     assert r["plans"] == {"0": {"plan_id": 3}, "1": {"plan_id": 1}} and r["plan"] == {"plan_id": 3}
     assert r["stats"] == {"frames": 15} and sorted(r["gcs"]) == ["alpha", "bravo"]
     assert r["errors"] == {"charlie": {"type": "CommandTimeout", "message": "slow"}}
     other = merge_replies("set_rates", replies, owned)
-    assert other["ok"] is False and sorted(other["result"]["by_gcs"]) == ["alpha", "bravo", "charlie"]
+    assert other["ok"] is False and sorted(other["result"]["by_gcs"]) == [
+        "alpha",
+        "bravo",
+        "charlie",
+    ]
 
 
 def test_a_path_payload_that_is_not_a_path_is_refused():
@@ -101,10 +130,29 @@ def test_a_path_payload_that_is_not_a_path_is_refused():
     with pytest.raises(AdoptError):
         adopt_path(core, {"vessel": 1, "path_id": 0})
     with pytest.raises(AdoptError):
-        adopt_path(core, {"vessel": 1, "path_id": 3, "x_m": [0, 1], "y_m": [0], "speed_mps": [1, 1], "spacing_m": 2})
+        adopt_path(
+            core,
+            {
+                "vessel": 1,
+                "path_id": 3,
+                "x_m": [0, 1],
+                "y_m": [0],
+                "speed_mps": [1, 1],
+                "spacing_m": 2,
+            },
+        )
     with pytest.raises(AdoptError):
-        adopt_path(core, {"vessel": 1, "path_id": 3, "x_m": [0, float("nan")], "y_m": [0, 1], "speed_mps": [1, 1],
-                          "spacing_m": 2})
+        adopt_path(
+            core,
+            {
+                "vessel": 1,
+                "path_id": 3,
+                "x_m": [0, float("nan")],
+                "y_m": [0, 1],
+                "speed_mps": [1, 1],
+                "spacing_m": 2,
+            },
+        )
 
 
 def test_the_standby_takes_the_uplink_over_on_the_sim_clock_without_resending_what_was_held():
@@ -119,8 +167,15 @@ def test_the_standby_takes_the_uplink_over_on_the_sim_clock_without_resending_wh
     h.add_gcs(standby)
     h.run(10.0)
     for sysid in (1, 2):
-        _, actions = primary.command({"verb": "assign", "vessel": sysid, "start": True,
-                                      "waypoints": [[0.0, 0.0], [120.0, 0.0], [120.0, 50.0]]}, h.t_s)
+        _, actions = primary.command(
+            {
+                "verb": "assign",
+                "vessel": sysid,
+                "start": True,
+                "waypoints": [[0.0, 0.0], [120.0, 0.0], [120.0, 50.0]],
+            },
+            h.t_s,
+        )
         for a in actions:
             if isinstance(a, Publish) and a.what == "path":
                 assert adopt_path(standby, a.payload)  # what the standby reads on the bus
@@ -128,17 +183,23 @@ def test_the_standby_takes_the_uplink_over_on_the_sim_clock_without_resending_wh
     h.run(40.0)
     assert h.others_uplink == [0] and standby.stats["cycles_fenced"] > 0  # it listened only
     held = {vid: standby.vessels[vid].path.held_end for vid in (1, 2)}
-    assert held == {vid: primary.vessels[vid].path.held_end for vid in (1, 2)}  # from the boats' own reports
+    assert held == {
+        vid: primary.vessels[vid].path.held_end for vid in (1, 2)
+    }  # from the boats' own reports
     assert all(0 < h_ < standby.vessels[vid].path.total for vid, h_ in held.items())
     h.gcs_muted = True  # the primary is gone
     took_over_at = h.t_s
     take_over(standby, h.t_s)
     standby.transmitter.fenced.clear()
     resumed_at = None
-    while h.t_s < took_over_at + 200.0 and not all(v.path.finished for v in standby.vessels.values()):
+    while h.t_s < took_over_at + 200.0 and not all(
+        v.path.finished for v in standby.vessels.values()
+    ):
         h.run(0.1)
         plan = standby.channels[0].plan
-        if resumed_at is None and all(standby.vessels[vid].plan_id_acked == plan.plan_id for vid in (1, 2)):
+        if resumed_at is None and all(
+            standby.vessels[vid].plan_id_acked == plan.plan_id for vid in (1, 2)
+        ):
             resumed_at = h.t_s  # every boat keeps to the standby's slots: windows may flow
     for vid in (1, 2):
         path = standby.vessels[vid].path
@@ -148,7 +209,9 @@ def test_the_standby_takes_the_uplink_over_on_the_sim_clock_without_resending_wh
     assert resumed_at is not None
     print(f"standby in control {resumed_at - took_over_at:.1f} simulated s after the takeover")
     assert resumed_at - took_over_at <= 3.0  # simulated seconds: 3 cycles
-    assert sum(v.path.windows_acked for v in standby.vessels.values()) > 0  # and it did send the rest
+    assert (
+        sum(v.path.windows_acked for v in standby.vessels.values()) > 0
+    )  # and it did send the rest
     assert radio.stats.gcs_overlaps == 0
 
 
@@ -164,7 +227,9 @@ def test_the_mesh_table_and_its_flags(tmp_path):
     add_arguments(parser)
     cfg = build_config(parser.parse_args(["--config", str(toml)]))
     assert (cfg.mesh.name, cfg.mesh.standby_for) == ("mothership", "shore")
-    cfg = build_config(parser.parse_args(["--config", str(toml), "--name", "boat-b", "--standby-for", "boat-a"]))
+    cfg = build_config(
+        parser.parse_args(["--config", str(toml), "--name", "boat-b", "--standby-for", "boat-a"])
+    )
     assert (cfg.mesh.name, cfg.mesh.standby_for) == ("boat-b", "boat-a")
     with pytest.raises(ConfigError, match="cannot stand by for itself"):
         build_config(parser.parse_args(["--name", "x", "--standby-for", "x"]))

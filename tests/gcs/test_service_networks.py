@@ -14,8 +14,8 @@ from dataclasses import replace
 
 import zenoh
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import BusConfig, FleetBus, send_command
@@ -27,8 +27,13 @@ SYSID = 5
 
 
 async def _run(zport: int) -> tuple[dict, dict, dict]:
-    cfg = GcsConfig(fleet="n", links=(LinkConfig("udpin:127.0.0.1:0", network=0),
-                                      LinkConfig("udpin:127.0.0.1:0", network=1)))
+    cfg = GcsConfig(
+        fleet="n",
+        links=(
+            LinkConfig("udpin:127.0.0.1:0", network=0),
+            LinkConfig("udpin:127.0.0.1:0", network=1),
+        ),
+    )
     states: dict[str, list[dict]] = {}
     heard: dict[int, list] = {0: [], 1: []}  # network -> frames its boat received
     reply: dict = {}
@@ -59,24 +64,39 @@ async def _run(zport: int) -> tuple[dict, dict, dict]:
                         if not isinstance(ev, Frame):
                             continue
                         heard[n].append(ev)
-                        if ev.msgid in (mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN):
-                            ref = ev.message.plan_id if ev.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN else 0
-                            s.sendto(encs[n].encode(dm.UplinkAck(ev.msgid, ref, dm.Result.ACCEPTED)), gcs[n])
+                        if ev.msgid in (
+                            mav.MAVLINK_MSG_ID_OCEANO_ORIGIN,
+                            mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN,
+                        ):
+                            ref = (
+                                ev.message.plan_id
+                                if ev.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
+                                else 0
+                            )
+                            s.sendto(
+                                encs[n].encode(dm.UplinkAck(ev.msgid, ref, dm.Result.ACCEPTED)),
+                                gcs[n],
+                            )
 
         with zenoh.open(conf) as session:
-            sub = session.declare_subscriber("oceano/n/vessel/*/state", lambda sample: states.setdefault(
-                str(sample.key_expr), []).append(json.loads(sample.payload.to_bytes())))
+            sub = session.declare_subscriber(
+                "oceano/n/vessel/*/state",
+                lambda sample: states.setdefault(str(sample.key_expr), []).append(
+                    json.loads(sample.payload.to_bytes())
+                ),
+            )
             samples = realistic_samples(600)
             for k in range(0, 600, 5):  # until the command has gone out (2 s on an idle machine)
                 for n, s in boats.items():
                     # the two boats sail apart: network 1's is 500 m east
-                    batch = [replace(smp, x_m=smp.x_m + 500.0 * n) for smp in samples[k:k + 5]]
+                    batch = [replace(smp, x_m=smp.x_m + 500.0 * n) for smp in samples[k : k + 5]]
                     s.sendto(encs[n].encode(dm.SampleBatch(tuple(batch))), gcs[n])
                 await asyncio.sleep(0.1)
                 drain()
                 if k == 100:  # the boats hold their slots by now: an operator holds vessel 1005
-                    reply = await loop.run_in_executor(None, send_command, session, "n",
-                                                       {"verb": "hold", "vessel": 1005}, 5.0)
+                    reply = await loop.run_in_executor(
+                        None, send_command, session, "n", {"verb": "hold", "vessel": 1005}, 5.0
+                    )
                 if k > 100 and any(f.message.msgname == "COMMAND_LONG" for f in heard[1]):
                     await asyncio.sleep(1.0)  # a cycle more: anything sent to network 0 arrives too
                     drain()
@@ -100,9 +120,18 @@ def test_one_system_id_on_two_networks_is_two_vessels_end_to_end() -> None:
     for n in (0, 1):
         names = {f.message.msgname for f in heard[n]}
         assert {"HEARTBEAT", "OCEANO_ORIGIN", "OCEANO_LINK_PLAN"} <= names, (n, names)
-        targets = {f.message.target_system for f in heard[n] if hasattr(f.message, "target_system")
-                   and f.message.msgname != "OCEANO_JOIN_WINDOW"}  # the join window goes to all (0)
+        targets = {
+            f.message.target_system
+            for f in heard[n]
+            if hasattr(f.message, "target_system") and f.message.msgname != "OCEANO_JOIN_WINDOW"
+        }  # the join window goes to all (0)
         assert targets == {SYSID}, (n, targets)
-    holds = {n: [f for f in heard[n] if f.message.msgname == "COMMAND_LONG"
-                 and f.message.command == mav.MAV_CMD_DO_SET_MODE] for n in (0, 1)}
+    holds = {
+        n: [
+            f
+            for f in heard[n]
+            if f.message.msgname == "COMMAND_LONG" and f.message.command == mav.MAV_CMD_DO_SET_MODE
+        ]
+        for n in (0, 1)
+    }
     assert holds[1] and not holds[0]  # the command went out on network 1's link only

@@ -29,9 +29,18 @@ def test_a_boat_heading_away_from_its_path_tracks_it_from_the_first_metre() -> N
     sim = SimFleet(1, ORIGIN, seed=3)  # at rest at (0, 0) m, heading east, disarmed in HOLD
     h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.05), seed=3), keep_states=False)
     while h.t_s < 10.0 and (1 not in core.vessels or core.vessels[1].fused is None):
-        h.run(0.1)  # assigned at its first fused state, as `oceano gcs` assigns a configured mission
-    _, actions = core.command({"verb": "assign", "vessel": 1, "waypoints": [[-30.0, -36.0], [-30.0, -80.0]],
-                               "start": True}, h.t_s)
+        h.run(
+            0.1
+        )  # assigned at its first fused state, as `oceano gcs` assigns a configured mission
+    _, actions = core.command(
+        {
+            "verb": "assign",
+            "vessel": 1,
+            "waypoints": [[-30.0, -36.0], [-30.0, -80.0]],
+            "start": True,
+        },
+        h.t_s,
+    )
     payload = next(a.payload for a in actions if isinstance(a, Publish) and a.what == "path")
     path = {k: np.asarray(payload[k]) for k in ("x_m", "y_m")}
     # The path leaves along the boat's heading (east), not on the 230° bearing to the waypoint.
@@ -43,22 +52,32 @@ def test_a_boat_heading_away_from_its_path_tracks_it_from_the_first_metre() -> N
             finished_at = h.t_s - sim.cores[0].boot_s
     assert math.isfinite(finished_at), "the mission did not finish in 150 s"
     log, boat = sim.truth(0), sim.cores[0]
-    truth = {"t_s": log.t_s - boat.boot_s, "x_m": log.x_m - boat._offset[0], "y_m": log.y_m - boat._offset[1]}
+    truth = {
+        "t_s": log.t_s - boat.boot_s,
+        "x_m": log.x_m - boat.frame.offset[0],
+        "y_m": log.y_m - boat.frame.offset[1],
+    }
     xte = mission_cross_track_m(truth, path, finished_at)
     # Planned from its position alone: max 4.96 m, RMS 1.30 m on this run; from its pose 0.54 m, 0.19 m.
     assert xte.max() < 1.0, xte.max()
-    assert float(np.sqrt(np.mean(xte ** 2))) < 0.3
+    assert float(np.sqrt(np.mean(xte**2))) < 0.3
     # The boat moved off along its path, metres of it (not a path that left it where it lay).
     assert np.hypot(log.x_m[-1] + 30.0, log.y_m[-1] + 80.0) < 3.0
 
 
 def test_the_mission_cross_track_ends_where_the_mission_ends() -> None:
     path = {"x_m": np.array([0.0, 10.0]), "y_m": np.array([0.0, 0.0])}
-    truth = {"t_s": np.array([0.0, 1.0, 2.0, 3.0]), "x_m": np.array([0.0, 5.0, 10.0, 10.0]),
-             "y_m": np.array([0.1, -0.2, 0.0, 2.5])}  # holding station after t = 2 s, drifted 2.5 m
+    truth = {
+        "t_s": np.array([0.0, 1.0, 2.0, 3.0]),
+        "x_m": np.array([0.0, 5.0, 10.0, 10.0]),
+        "y_m": np.array([0.1, -0.2, 0.0, 2.5]),
+    }  # holding station after t = 2 s, drifted 2.5 m
     assert mission_cross_track_m(truth, path, 2.0).max() == 0.2
-    assert mission_cross_track_m(truth, path).max() == cross_track_error(truth["x_m"], truth["y_m"],
-                                                                         path["x_m"], path["y_m"]).max() == 2.5
+    assert (
+        mission_cross_track_m(truth, path).max()
+        == cross_track_error(truth["x_m"], truth["y_m"], path["x_m"], path["y_m"]).max()
+        == 2.5
+    )
 
 
 def test_a_start_turn_outside_the_geofence_falls_back_to_the_bearing_and_says_so() -> None:
@@ -76,7 +95,9 @@ def test_a_start_turn_outside_the_geofence_falls_back_to_the_bearing_and_says_so
     actions = core.assign_path(1, wps, geofence=box(-200.0, -200.0, 2.0, 200.0))
     payload = next(a.payload for a in actions if isinstance(a, Publish) and a.what == "path")
     assert max(payload["x_m"]) < 2.0
-    bearing = math.atan2(payload["y_m"][1] - payload["y_m"][0], payload["x_m"][1] - payload["x_m"][0])
+    bearing = math.atan2(
+        payload["y_m"][1] - payload["y_m"][0], payload["x_m"][1] - payload["x_m"][0]
+    )
     assert abs(bearing - math.atan2(-36.0, -30.0)) < 0.1
     assert [a for a in actions if isinstance(a, Notice) and "not the vessel's heading" in a.text]
 
@@ -84,19 +105,31 @@ def test_a_start_turn_outside_the_geofence_falls_back_to_the_bearing_and_says_so
 def test_a_replanned_boat_s_cross_track_is_taken_against_the_path_in_force() -> None:
     # A survey boat sails path 1 east along y = 0, its lines move at t = 2 s and path 2 takes
     # it north along x = 20; it finishes path 2 at t = 5 s and drifts off while holding station.
-    paths = {1: {"x_m": np.array([0.0, 40.0]), "y_m": np.array([0.0, 0.0])},
-             2: {"x_m": np.array([20.0, 20.0]), "y_m": np.array([0.0, 40.0])}}
-    truth = {"t_s": np.arange(7.0), "x_m": np.array([0.0, 10.0, 20.0, 20.3, 19.8, 20.0, 26.0]),
-             "y_m": np.array([0.2, -0.1, 0.0, 10.0, 20.0, 30.0, 30.0])}
-    states = {"t_s": np.array([0.5, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0]),
-              "path_id": np.array([-1, 1, 2, 2, 2, 2, 2]),
-              "finished": np.array([False, False, False, False, False, True, True])}
+    paths = {
+        1: {"x_m": np.array([0.0, 40.0]), "y_m": np.array([0.0, 0.0])},
+        2: {"x_m": np.array([20.0, 20.0]), "y_m": np.array([0.0, 40.0])},
+    }
+    truth = {
+        "t_s": np.arange(7.0),
+        "x_m": np.array([0.0, 10.0, 20.0, 20.3, 19.8, 20.0, 26.0]),
+        "y_m": np.array([0.2, -0.1, 0.0, 10.0, 20.0, 30.0, 30.0]),
+    }
+    states = {
+        "t_s": np.array([0.5, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0]),
+        "path_id": np.array([-1, 1, 2, 2, 2, 2, 2]),
+        "finished": np.array([False, False, False, False, False, True, True]),
+    }
     xte = cross_track_by_path_m(truth, paths, states)
     # t = 0 and 1 against path 1 (before any state named one: the first), 2..4 against path 2;
     # 5 and 6 are after the finish.
     assert xte.size == 5
     assert np.isclose(xte.max(), 0.3), xte
-    assert cross_track_error(truth["x_m"][:5], truth["y_m"][:5], paths[2]["x_m"], paths[2]["y_m"]).max() > 9.0
+    assert (
+        cross_track_error(
+            truth["x_m"][:5], truth["y_m"][:5], paths[2]["x_m"], paths[2]["y_m"]
+        ).max()
+        > 9.0
+    )
 
 
 def test_a_replanned_path_s_first_window_starts_where_the_moving_boat_already_is() -> None:
@@ -113,7 +146,11 @@ def test_a_replanned_path_s_first_window_starts_where_the_moving_boat_already_is
     # 31 m on along it (the window was lost, or waited for the slot): the retry starts at 30 m.
     assert up.start_near(31.0, 0.4) == 15
     retry, _ = up.next_frame(10.0, 1.0, 0.01)
-    assert retry.first_index == 15 and retry.flags & WINDOW_NEW_PATH and len(retry.points) == len(first.points)
+    assert (
+        retry.first_index == 15
+        and retry.flags & WINDOW_NEW_PATH
+        and len(retry.points) == len(first.points)
+    )
     assert retry.points[0, 0] == 30.0 and up.details()["points_skipped"] == 15
     up.on_ack(PathAck(6, 15, retry.end_index, 16, Result.ACCEPTED), 10.5)
     assert up.windows_acked == 1

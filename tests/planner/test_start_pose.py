@@ -11,11 +11,15 @@ from planner import VehicleLimits, plan_path
 from planner.errors import PlannerInputError
 from planner.start import MAX_CORNER_RAD, start_corners, start_from_pose
 
-WPS = np.array([[0.0, 0.0], [-91.0, -111.0], [0.0, -200.0]])  # the demo's first leg: 129° right of east
+WPS = np.array(
+    [[0.0, 0.0], [-91.0, -111.0], [0.0, -200.0]]
+)  # the demo's first leg: 129° right of east
 
 
 @pytest.mark.parametrize("heading_rad", [0.0, 1.0, 3.0, -2.5, math.pi - 0.01, -math.pi / 2, 0.2])
-def test_the_path_leaves_on_the_heading_and_reaches_every_waypoint_within_the_limits(heading_rad: float) -> None:
+def test_the_path_leaves_on_the_heading_and_reaches_every_waypoint_within_the_limits(
+    heading_rad: float,
+) -> None:
     lim = VehicleLimits()
     posed = start_from_pose(WPS, heading_rad, lim)
     path = plan_path(posed, lim)

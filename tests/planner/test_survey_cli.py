@@ -13,8 +13,25 @@ from gcs.cli import main
 def test_survey_writes_each_boat_and_the_lines(tmp_path, capsys):
     out = tmp_path / "plan"
     png = tmp_path / "plan.png"
-    assert main(["survey", "limfjord", "--vessels", "3,5,7", "--swath", "50", "--overlap", "0.2",
-                 "--out", str(out), "--plot", str(png)]) == 0
+    assert (
+        main(
+            [
+                "survey",
+                "limfjord",
+                "--vessels",
+                "3,5,7",
+                "--swath",
+                "50",
+                "--overlap",
+                "0.2",
+                "--out",
+                str(out),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "boat 3:" in text and "boat 7:" in text and "makespan" in text
     rows = list(csv.DictReader(open(out / "lines.csv", encoding="utf-8")))
@@ -35,16 +52,34 @@ def test_survey_writes_each_boat_and_the_lines(tmp_path, capsys):
 
 
 def test_survey_heading_and_depth_swath(capsys):
-    assert main(["survey", "limfjord", "--boats", "2", "--depth", "8", "--swath-angle", "120",
-                 "--line-heading", "0"]) == 0
+    assert (
+        main(
+            [
+                "survey",
+                "limfjord",
+                "--boats",
+                "2",
+                "--depth",
+                "8",
+                "--swath-angle",
+                "120",
+                "--line-heading",
+                "0",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "swath 27.7 m" in text and "heading 0.0° from north" in text
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["survey", "no-such-area.geojson"], "no such area file"),
-    (["survey", "limfjord", "--overlap", "0.95"], "overlap"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["survey", "no-such-area.geojson"], "no such area file"),
+        (["survey", "limfjord", "--overlap", "0.95"], "overlap"),
+    ],
+)
 def test_survey_refuses_bad_input(argv, message, capsys):
     assert main(argv) == 1
     assert message in capsys.readouterr().err
@@ -59,7 +94,9 @@ def test_survey_report_of_a_state_db(tmp_path, capsys):
     from planner.survey_area import plan_lines
 
     area = box(0.0, 0.0, 300.0, 144.0)
-    book = SurveyBook("bay", area, area.buffer(60.0), plan_lines(area, 40.0, 0.1, water=area.buffer(60.0)))
+    book = SurveyBook(
+        "bay", area, area.buffer(60.0), plan_lines(area, 40.0, 0.1, water=area.buffer(60.0))
+    )
     book.allocate({1: (-30.0, 0.0)})
     a, b = book.lines.xy_m[0]
     for f in np.linspace(-0.1, 1.1, 400):
@@ -69,7 +106,20 @@ def test_survey_report_of_a_state_db(tmp_path, capsys):
     store.save_surveys({"bay": to_record(book)})
     store.close()
     png = tmp_path / "report.png"
-    assert main(["survey", "--report", str(tmp_path / "gcs.db"), "--plot", str(png), "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "survey",
+                "--report",
+                str(tmp_path / "gcs.db"),
+                "--plot",
+                str(png),
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert f"survey bay: {100 * book.coverage():.2f} % covered, lines 1 done" in text
     assert "cross-track mean +0.00 m" in text

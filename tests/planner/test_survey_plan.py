@@ -15,7 +15,13 @@ from shapely.geometry import MultiPoint, Point, box
 from planner import GeoOrigin, VehicleLimits, check_geofence
 from planner.errors import MissionFileError, PlannerInputError
 from planner.survey_alloc import Boat, allocate, equal_split
-from planner.survey_area import line_spacing_m, min_width_heading_rad, plan_lines, run_out_m, swath_from_depth_m
+from planner.survey_area import (
+    line_spacing_m,
+    min_width_heading_rad,
+    plan_lines,
+    run_out_m,
+    swath_from_depth_m,
+)
 from planner.survey_cover import coverage_fraction, swath_footprint
 from planner.survey_io import import_run_lines, lines_geodetic, load_area
 
@@ -38,7 +44,12 @@ def areas(draw):
     # not fit: a known limit of the route builder); they are covered by the fixed cases below.
     kind = draw(st.sampled_from(["convex"]))
     if kind == "concave":  # a bay of land cut into one side
-        notch = box(minx + 0.4 * (maxx - minx), miny - 50.0, minx + 0.6 * (maxx - minx), miny + 0.5 * (maxy - miny))
+        notch = box(
+            minx + 0.4 * (maxx - minx),
+            miny - 50.0,
+            minx + 0.6 * (maxx - minx),
+            miny + 0.5 * (maxy - miny),
+        )
         water = water.difference(notch)
         area = area.difference(notch.buffer(MARGIN + 1.0))
     elif kind == "island":
@@ -51,13 +62,20 @@ def areas(draw):
     n = draw(st.integers(1, 5))
     ring = area.buffer(MARGIN + 12.0).exterior.intersection(water.buffer(-0.5 * MARGIN))
     ring = max(getattr(ring, "geoms", [ring]), key=lambda g: g.length)  # off land (the bay)
-    boats = [Boat(k + 1, tuple(ring.interpolate(f, normalized=True).coords[0]))
-             for k, f in enumerate(rng.uniform(0.0, 1.0, n))]
+    boats = [
+        Boat(k + 1, tuple(ring.interpolate(f, normalized=True).coords[0]))
+        for k, f in enumerate(rng.uniform(0.0, 1.0, n))
+    ]
     return area, water, boats, kind
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(areas(), st.floats(25.0, 60.0), st.floats(0.0, 0.3), st.one_of(st.none(), st.floats(0.0, math.pi)))
+@given(
+    areas(),
+    st.floats(25.0, 60.0),
+    st.floats(0.0, 0.3),
+    st.one_of(st.none(), st.floats(0.0, math.pi)),
+)
 def test_random_areas_are_covered_by_feasible_paths_in_the_water(case, swath, overlap, heading):
     area, water, boats, _ = case
     lines = plan_lines(area, swath, overlap, heading_rad=heading, water=water)
@@ -73,11 +91,16 @@ def test_random_areas_are_covered_by_feasible_paths_in_the_water(case, swath, ov
         # the planner's own limits: lateral acceleration and yaw acceleration along the path
         assert np.all(np.abs(b.path.curvature_1pm) * v**2 <= LIMITS.lateral_accel_mps2 * (1 + 1e-9))
         vmin = np.minimum(v[1:], v[:-1])
-        assert np.all(np.abs(np.diff(b.path.curvature_1pm))
-                      <= LIMITS.yaw_accel_radps2 / vmin**2 * np.diff(b.path.s_m) * (1 + 1e-9) + 1e-12)
+        assert np.all(
+            np.abs(np.diff(b.path.curvature_1pm))
+            <= LIMITS.yaw_accel_radps2 / vmin**2 * np.diff(b.path.s_m) * (1 + 1e-9) + 1e-12
+        )
         assert np.all(np.diff(b.t_start_s) >= 0) and np.all(b.t_end_s > b.t_start_s)
-        footprints.append(swath_footprint(np.column_stack([b.path.x_m, b.path.y_m]), lines.swath_m,
-                                          b.path.curvature_1pm))
+        footprints.append(
+            swath_footprint(
+                np.column_stack([b.path.x_m, b.path.y_m]), lines.swath_m, b.path.curvature_1pm
+            )
+        )
     covered = coverage_fraction(area, shapely.union_all(footprints))
     assert covered >= 0.999, covered
     assert plan.makespan_s <= plan.equal_split_s + 1e-9
@@ -89,8 +112,12 @@ def test_balanced_beats_equal_split_when_boats_differ():
     water = area.buffer(60.0)
     # two fast boats and two slow ones: an equal share of lanes leaves the slow ones the longest day
     slow = VehicleLimits(speed_mps=1.0, min_speed_mps=0.5)
-    boats = [Boat(1, (-30.0, -30.0)), Boat(2, (-30.0, 130.0), slow), Boat(3, (-30.0, 270.0)),
-             Boat(4, (-30.0, 430.0), slow)]
+    boats = [
+        Boat(1, (-30.0, -30.0)),
+        Boat(2, (-30.0, 130.0), slow),
+        Boat(3, (-30.0, 270.0)),
+        Boat(4, (-30.0, 430.0), slow),
+    ]
     lines = plan_lines(area, 40.0, 0.1, water=water)
     assert abs(math.sin(lines.heading_rad)) < 1e-9  # the narrow way across: lines run east-west
     balanced = allocate(lines, boats, water)
@@ -118,8 +145,14 @@ def test_fixed_areas_with_an_island_or_a_bay_are_covered(kind):
     assert sorted(v.line for b in plan.boats for v in b.visits) == list(range(len(lines)))
     for b in plan.boats:
         check_geofence(b.path, water)
-    cover = shapely.union_all([swath_footprint(np.column_stack([b.path.x_m, b.path.y_m]), lines.swath_m,
-                                               b.path.curvature_1pm) for b in plan.boats])
+    cover = shapely.union_all(
+        [
+            swath_footprint(
+                np.column_stack([b.path.x_m, b.path.y_m]), lines.swath_m, b.path.curvature_1pm
+            )
+            for b in plan.boats
+        ]
+    )
     assert coverage_fraction(area, cover) >= 0.999
     assert plan.lower_bound_s <= plan.makespan_s <= plan.equal_split_s
 
@@ -134,8 +167,13 @@ def test_area_with_two_islands_plans_every_line_once_inside_the_water(n_boats):
     area = rect.difference(isles.buffer(MARGIN + 1.0))
     assert len(list(area.interiors)) == 2 and len(list(water.interiors)) == 2
     ring = area.buffer(MARGIN + 12.0).exterior
-    boats = [Boat(k + 1, tuple(ring.interpolate(0.05 + 0.9 * k / (n_boats - 1), normalized=True).coords[0]))
-             for k in range(n_boats)]
+    boats = [
+        Boat(
+            k + 1,
+            tuple(ring.interpolate(0.05 + 0.9 * k / (n_boats - 1), normalized=True).coords[0]),
+        )
+        for k in range(n_boats)
+    ]
     lines = plan_lines(area, 40.0, 0.1, water=water)
     assert len(lines) == 35  # rows cut in two or three by the islands, infill lines at their sides
     plan = allocate(lines, boats, water)
@@ -146,14 +184,22 @@ def test_area_with_two_islands_plans_every_line_once_inside_the_water(n_boats):
         v = b.path.speed_mps
         assert np.all(np.abs(b.path.curvature_1pm) * v**2 <= LIMITS.lateral_accel_mps2 * (1 + 1e-9))
         assert np.all(np.diff(b.t_start_s) >= 0) and np.all(b.t_end_s > b.t_start_s)
-    cover = shapely.union_all([swath_footprint(np.column_stack([b.path.x_m, b.path.y_m]), lines.swath_m,
-                                               b.path.curvature_1pm) for b in plan.boats])
+    cover = shapely.union_all(
+        [
+            swath_footprint(
+                np.column_stack([b.path.x_m, b.path.y_m]), lines.swath_m, b.path.curvature_1pm
+            )
+            for b in plan.boats
+        ]
+    )
     assert coverage_fraction(area, cover) >= 0.999
     assert plan.lower_bound_s <= plan.makespan_s <= plan.equal_split_s
 
 
 def test_swath_spacing_and_direction():
-    assert swath_from_depth_m(10.0, math.radians(120.0)) == pytest.approx(2 * 10 * math.tan(math.radians(60)))
+    assert swath_from_depth_m(10.0, math.radians(120.0)) == pytest.approx(
+        2 * 10 * math.tan(math.radians(60))
+    )
     assert line_spacing_m(50.0, 0.2) == pytest.approx(40.0)
     with pytest.raises(PlannerInputError, match="overlap"):
         line_spacing_m(50.0, 0.95)
@@ -178,20 +224,40 @@ def test_run_lines_import_round_trip(tmp_path):
     lines = plan_lines(box(0, 0, 300, 100), 30.0, 0.1)
     deg = lines_geodetic(lines, origin)
     csv_file = tmp_path / "lines.csv"
-    csv_file.write_text("line_id,start_lat,start_lon,end_lat,end_lon\n" + "".join(
-        f"R{k},{a[0]:.9f},{a[1]:.9f},{b[0]:.9f},{b[1]:.9f}\n" for k, (a, b) in enumerate(deg)))
+    csv_file.write_text(
+        "line_id,start_lat,start_lon,end_lat,end_lon\n"
+        + "".join(
+            f"R{k},{a[0]:.9f},{a[1]:.9f},{b[0]:.9f},{b[1]:.9f}\n" for k, (a, b) in enumerate(deg)
+        )
+    )
     got = import_run_lines(csv_file, origin, 30.0, 0.1)
     assert got.ids == tuple(f"R{k}" for k in range(len(lines)))
     np.testing.assert_allclose(got.xy_m, lines.xy_m, atol=1e-3)
     gj = tmp_path / "lines.geojson"
-    gj.write_text(__import__("json").dumps({"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {"line_id": f"G{k}"},
-         "geometry": {"type": "LineString", "coordinates": [[a[1], a[0]], [b[1], b[0]]]}}
-        for k, (a, b) in enumerate(deg)]}))
+    gj.write_text(
+        __import__("json").dumps(
+            {
+                "type": "FeatureCollection",
+                "features": [
+                    {
+                        "type": "Feature",
+                        "properties": {"line_id": f"G{k}"},
+                        "geometry": {
+                            "type": "LineString",
+                            "coordinates": [[a[1], a[0]], [b[1], b[0]]],
+                        },
+                    }
+                    for k, (a, b) in enumerate(deg)
+                ],
+            }
+        )
+    )
     got2 = import_run_lines(gj, origin, 30.0, 0.1)
     np.testing.assert_allclose(got2.xy_m, lines.xy_m, atol=1e-3)
     bad = tmp_path / "bad.csv"
-    bad.write_text("line_id,start_lat,start_lon,end_lat,end_lon\nA,57,9.9,57.001,9.9\nA,57,9.9,57.002,9.9\n")
+    bad.write_text(
+        "line_id,start_lat,start_lon,end_lat,end_lon\nA,57,9.9,57.001,9.9\nA,57,9.9,57.002,9.9\n"
+    )
     with pytest.raises(MissionFileError, match="row 3.*given twice"):
         import_run_lines(bad, origin, 30.0)
 
@@ -206,5 +272,7 @@ def test_line_cross_track_counts_only_the_track_sailing_along_the_line() -> None
     across = np.column_stack([np.full(30, 50.0), np.arange(-15.0, 15.0, 1.0)])  # a transit over it
     assert cross_track_stats(line, across, 18.0)["n"] == 0
     st = cross_track_stats(line, np.vstack([along, np.full((1, 2), 200.0), across]), 18.0)
-    assert 98 <= st["n"] <= 100 and np.isclose(st["max_m"], 0.3), st  # the sample before a jump may drop
+    assert 98 <= st["n"] <= 100 and np.isclose(st["max_m"], 0.3), (
+        st
+    )  # the sample before a jump may drop
     assert np.isclose(cross_track_stats(line, back, 18.0)["max_m"], 0.4)

@@ -31,17 +31,62 @@ def _openssl(*args: str, cwd: Path) -> None:
 
 def make_ca(where: Path, name: str = "ca") -> None:
     """``name.pem``/``name.key``: a CA, as README's "The ship's network (TLS)" makes it."""
-    _openssl("req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes", "-days", "30",
-             "-subj", f"/CN=oceano test {name}", "-keyout", f"{name}.key", "-out", f"{name}.pem", cwd=where)
+    _openssl(
+        "req",
+        "-x509",
+        "-newkey",
+        "ec",
+        "-pkeyopt",
+        "ec_paramgen_curve:P-256",
+        "-nodes",
+        "-days",
+        "30",
+        "-subj",
+        f"/CN=oceano test {name}",
+        "-keyout",
+        f"{name}.key",
+        "-out",
+        f"{name}.pem",
+        cwd=where,
+    )
 
 
 def make_cert(where: Path, name: str, ca: str = "ca") -> None:
     """``name.pem``/``name.key`` signed by ``ca``, for 127.0.0.1 and localhost; the key 0600."""
-    _openssl("req", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes", "-subj", f"/CN={name}",
-             "-keyout", f"{name}.key", "-out", f"{name}.csr", cwd=where)
+    _openssl(
+        "req",
+        "-newkey",
+        "ec",
+        "-pkeyopt",
+        "ec_paramgen_curve:P-256",
+        "-nodes",
+        "-subj",
+        f"/CN={name}",
+        "-keyout",
+        f"{name}.key",
+        "-out",
+        f"{name}.csr",
+        cwd=where,
+    )
     (where / f"{name}.ext").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
-    _openssl("x509", "-req", "-in", f"{name}.csr", "-CA", f"{ca}.pem", "-CAkey", f"{ca}.key", "-CAcreateserial",
-             "-days", "30", "-extfile", f"{name}.ext", "-out", f"{name}.pem", cwd=where)
+    _openssl(
+        "x509",
+        "-req",
+        "-in",
+        f"{name}.csr",
+        "-CA",
+        f"{ca}.pem",
+        "-CAkey",
+        f"{ca}.key",
+        "-CAcreateserial",
+        "-days",
+        "30",
+        "-extfile",
+        f"{name}.ext",
+        "-out",
+        f"{name}.pem",
+        cwd=where,
+    )
     (where / f"{name}.key").chmod(0o600)
 
 
@@ -59,16 +104,31 @@ def pki(tmp_path_factory) -> Path:
 
 
 @contextmanager
-def router(pki: Path, protocol: str = "tls", mtls: bool = False, gated: bool = False) -> Iterator[str]:
+def router(
+    pki: Path, protocol: str = "tls", mtls: bool = False, gated: bool = False
+) -> Iterator[str]:
     """The GCS's embedded router on a fresh loopback port, logins required; yields its endpoint.
 
     ``gated``: behind the login gate, as on the ship's LAN (loopback is otherwise not gated).
     """
     endpoint = f"{protocol}/127.0.0.1:{free_tcp_port()}"
-    tls = {} if protocol != "tls" else dict(tls_ca=str(pki / "ca.pem"), tls_cert=str(pki / "router.pem"),
-                                            tls_key=str(pki / "router.key"), tls_mtls=mtls)
-    cfg = BusConfig(fleet=FLEET, listen=(endpoint,), users_file=str(pki / "users.txt"),
-                    login_exempt=() if gated else ("127.0.0.0/8",), **tls)
+    tls = (
+        {}
+        if protocol != "tls"
+        else dict(
+            tls_ca=str(pki / "ca.pem"),
+            tls_cert=str(pki / "router.pem"),
+            tls_key=str(pki / "router.key"),
+            tls_mtls=mtls,
+        )
+    )
+    cfg = BusConfig(
+        fleet=FLEET,
+        listen=(endpoint,),
+        users_file=str(pki / "users.txt"),
+        login_exempt=() if gated else ("127.0.0.0/8",),
+        **tls,
+    )
     assert cfg.gated() == ((endpoint,) if gated else ())
     with FleetBus(cfg) as bus:
         bus.serve_commands(lambda request: {"verb": request["verb"]})
@@ -76,8 +136,9 @@ def router(pki: Path, protocol: str = "tls", mtls: bool = False, gated: bool = F
 
 
 def _console(endpoint: str, **tls) -> BusConfig:
-    return BusConfig.client((endpoint,), fleet=FLEET, connect_timeout_s=1.0,
-                            credentials=("operator", PASSWORD), **tls)
+    return BusConfig.client(
+        (endpoint,), fleet=FLEET, connect_timeout_s=1.0, credentials=("operator", PASSWORD), **tls
+    )
 
 
 class RecordingRelay:
@@ -144,7 +205,9 @@ class RecordingRelay:
 @pytest.mark.parametrize("gated", [False, True], ids=["direct", "through-the-login-gate"])
 def test_a_console_with_the_ca_connects_over_tls_and_commands(pki: Path, gated: bool) -> None:
     with router(pki, gated=gated) as endpoint:
-        reply = send_command(_console(endpoint, tls_ca=str(pki / "ca.pem")), FLEET, {"verb": "hold"}, 3.0)
+        reply = send_command(
+            _console(endpoint, tls_ca=str(pki / "ca.pem")), FLEET, {"verb": "hold"}, 3.0
+        )
         # the gate relays TLS untouched: the console still checks the router's certificate end to end
         with pytest.raises(BusOpenError):
             FleetBus(_console(endpoint, tls_ca=str(pki / "other-ca.pem"))).open().close()
@@ -162,10 +225,14 @@ def test_a_console_without_the_ca_or_trusting_another_is_refused(pki: Path) -> N
         host_port = endpoint.split("/", 1)[1]
         # zenoh's own config without ours (no root CA): its web roots do not know our CA either
         raw = zenoh.Config()
-        for key, value in (("mode", '"client"'), ("connect/endpoints", f'["tls/{host_port}"]'),
-                           ("scouting/multicast/enabled", "false"), ("connect/timeout_ms", "1000"),
-                           ("connect/exit_on_failure", "true"),
-                           ("transport/auth/usrpwd", f'{{"user": "operator", "password": "{PASSWORD}"}}')):
+        for key, value in (
+            ("mode", '"client"'),
+            ("connect/endpoints", f'["tls/{host_port}"]'),
+            ("scouting/multicast/enabled", "false"),
+            ("connect/timeout_ms", "1000"),
+            ("connect/exit_on_failure", "true"),
+            ("transport/auth/usrpwd", f'{{"user": "operator", "password": "{PASSWORD}"}}'),
+        ):
             raw.insert_json5(key, value)
         with pytest.raises(zenoh.ZError):
             zenoh.open(raw).close()
@@ -174,7 +241,12 @@ def test_a_console_without_the_ca_or_trusting_another_is_refused(pki: Path) -> N
 def test_mutual_tls_refuses_a_console_without_a_certificate_of_the_ca(pki: Path) -> None:
     with router(pki, mtls=True) as endpoint:
         ca = str(pki / "ca.pem")
-        mine = dict(tls_ca=ca, tls_cert=str(pki / "console.pem"), tls_key=str(pki / "console.key"), tls_mtls=True)
+        mine = dict(
+            tls_ca=ca,
+            tls_cert=str(pki / "console.pem"),
+            tls_key=str(pki / "console.key"),
+            tls_mtls=True,
+        )
         reply = send_command(_console(endpoint, **mine), FLEET, {"verb": "status"}, 3.0)
         assert reply["ok"]
         strange = dict(mine, tls_cert=str(pki / "stranger.pem"), tls_key=str(pki / "stranger.key"))
@@ -184,14 +256,18 @@ def test_mutual_tls_refuses_a_console_without_a_certificate_of_the_ca(pki: Path)
 
 
 @pytest.mark.parametrize("protocol", ["tcp", "tls"])
-def test_a_capture_on_loopback_shows_the_login_and_command_over_tcp_only(pki: Path, protocol: str) -> None:
+def test_a_capture_on_loopback_shows_the_login_and_command_over_tcp_only(
+    pki: Path, protocol: str
+) -> None:
     with router(pki, protocol) as endpoint:
         host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
         relay = RecordingRelay((host, int(port)))
         try:
             relayed = f"{protocol}/127.0.0.1:{relay.port}"
             tls = {"tls_ca": str(pki / "ca.pem")} if protocol == "tls" else {}
-            reply = send_command(_console(relayed, **tls), FLEET, {"verb": "hold", "note": "x" * 64}, 3.0)
+            reply = send_command(
+                _console(relayed, **tls), FLEET, {"verb": "hold", "note": "x" * 64}, 3.0
+            )
             assert reply["ok"]
         finally:
             relay.close()
@@ -218,7 +294,9 @@ def test_tls_settings_are_checked_before_any_session_opens(pki: Path, tmp_path: 
     shared.write_bytes((pki / "router.key").read_bytes())
     shared.chmod(0o644)
     with pytest.raises(BusConfigError, match=r"tls_key .*router.key.*mode 0644"):
-        BusConfig(listen=("tls/127.0.0.1:7447",), tls_cert=str(pki / "router.pem"), tls_key=str(shared))
+        BusConfig(
+            listen=("tls/127.0.0.1:7447",), tls_cert=str(pki / "router.pem"), tls_key=str(shared)
+        )
 
 
 def test_oceano_gcs_and_command_over_tls_through_their_flags(pki: Path) -> None:
@@ -231,17 +309,58 @@ def test_oceano_gcs_and_command_over_tls_through_their_flags(pki: Path) -> None:
     pw.write_text(PASSWORD + "\n")
     pw.chmod(0o600)
     log = pki / "gcs.log"
-    with oceano_process("gcs", "--link", f"udpin:127.0.0.1:{free_udp_port()}", "--fleet", FLEET,
-                        "--zenoh-listen", endpoint, "--zenoh-users", str(pki / "users.txt"),
-                        "--zenoh-tls-ca", str(pki / "ca.pem"), "--zenoh-tls-cert", str(pki / "router.pem"),
-                        "--zenoh-tls-key", str(pki / "router.key"), "-v", log=log) as gcs:
-        def command(*tls: str) -> subprocess.CompletedProcess:
-            return subprocess.run([sys.executable, "-m", "gcs.cli", "command", "status", "--json", "--fleet", FLEET,
-                                   "--connect", endpoint, "--user", "operator", "--password-file", str(pw),
-                                   "--timeout", "2", *tls], capture_output=True, text=True, timeout=60)
+    with oceano_process(
+        "gcs",
+        "--link",
+        f"udpin:127.0.0.1:{free_udp_port()}",
+        "--fleet",
+        FLEET,
+        "--zenoh-listen",
+        endpoint,
+        "--zenoh-users",
+        str(pki / "users.txt"),
+        "--zenoh-tls-ca",
+        str(pki / "ca.pem"),
+        "--zenoh-tls-cert",
+        str(pki / "router.pem"),
+        "--zenoh-tls-key",
+        str(pki / "router.key"),
+        "-v",
+        log=log,
+    ) as gcs:
 
-        ok = wait_until(lambda: (out := command("--tls-ca", str(pki / "ca.pem"))).returncode == 0 and out,
-                        "oceano command over TLS", [gcs], timeout_s=60)
+        def command(*tls: str) -> subprocess.CompletedProcess:
+            return subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "gcs.cli",
+                    "command",
+                    "status",
+                    "--json",
+                    "--fleet",
+                    FLEET,
+                    "--connect",
+                    endpoint,
+                    "--user",
+                    "operator",
+                    "--password-file",
+                    str(pw),
+                    "--timeout",
+                    "2",
+                    *tls,
+                ],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+
+        ok = wait_until(
+            lambda: (out := command("--tls-ca", str(pki / "ca.pem"))).returncode == 0 and out,
+            "oceano command over TLS",
+            [gcs],
+            timeout_s=60,
+        )
         assert '"ok":true' in ok.stdout
         refused = command("--tls-ca", str(pki / "other-ca.pem"))
         assert refused.returncode == 2 and "Unable to connect" in refused.stderr
@@ -252,10 +371,23 @@ def test_oceano_gcs_and_command_over_tls_through_their_flags(pki: Path) -> None:
 def test_the_gcs_toml_names_the_tls_files_beside_it(pki: Path) -> None:
     from gcs.config import config_from_dict
 
-    cfg = config_from_dict({"link": [{"url": "udpin:127.0.0.1:14550"}],
-                            "zenoh": {"listen": ["tls/0.0.0.0:7447"], "ca": "ca.pem", "cert": "router.pem",
-                                      "key": "router.key", "mtls": True, "logins_per_s": 0.5}},
-                           "gcs.toml", base=pki)
+    cfg = config_from_dict(
+        {
+            "link": [{"url": "udpin:127.0.0.1:14550"}],
+            "zenoh": {
+                "listen": ["tls/0.0.0.0:7447"],
+                "ca": "ca.pem",
+                "cert": "router.pem",
+                "key": "router.key",
+                "mtls": True,
+                "logins_per_s": 0.5,
+            },
+        },
+        "gcs.toml",
+        base=pki,
+    )
     z = cfg.zenoh
-    assert (z.ca, z.cert, z.key) == tuple(str(pki / n) for n in ("ca.pem", "router.pem", "router.key"))
+    assert (z.ca, z.cert, z.key) == tuple(
+        str(pki / n) for n in ("ca.pem", "router.pem", "router.key")
+    )
     assert z.mtls and z.logins_per_s == 0.5

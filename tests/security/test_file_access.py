@@ -43,11 +43,21 @@ def test_out_of_the_folders_reads_as_missing_and_shows_no_host_path(tmp_path) ->
     (inside / "dir.toml").mkdir()
     reader = FileAccess((str(inside),))
     messages = {}
-    for name in (str(outside / "m.toml"), "link.toml", "../out/m.toml", "nope.toml", "dir.toml", "/etc/passwd"):
+    for name in (
+        str(outside / "m.toml"),
+        "link.toml",
+        "../out/m.toml",
+        "nope.toml",
+        "dir.toml",
+        "/etc/passwd",
+    ):
         with pytest.raises(FileRefusedError) as info:
             reader.read(name, "mission")
         messages[name] = str(info.value)
-    assert all(m == f"mission {n!r}: not a file in the allowed mission folders" for n, m in messages.items()), messages
+    assert all(
+        m == f"mission {n!r}: not a file in the allowed mission folders"
+        for n, m in messages.items()
+    ), messages
     assert not any(str(tmp_path) in m for n, m in messages.items() if str(tmp_path) not in n)
 
 
@@ -60,12 +70,17 @@ def test_a_link_inside_the_folder_to_a_file_inside_is_read(tmp_path) -> None:
 def test_the_bundled_name_and_a_geofence_out_of_the_folders(tmp_path) -> None:
     reader = FileAccess((str(tmp_path),))
     assert load_mission("limfjord", reader).name == load_mission(bundled_mission_path()).name
-    text = bundled_mission_path().read_text().replace('geofence = "limfjord_water.geojson"',
-                                                      'geofence = "../limfjord_water.geojson"')
+    text = (
+        bundled_mission_path()
+        .read_text()
+        .replace('geofence = "limfjord_water.geojson"', 'geofence = "../limfjord_water.geojson"')
+    )
     assert "../limfjord_water" in text
     (tmp_path / "m").mkdir()
     (tmp_path / "m" / "m.toml").write_text(text)
-    with pytest.raises(FileRefusedError, match="geofence '../limfjord_water.geojson': not a file in the allowed"):
+    with pytest.raises(
+        FileRefusedError, match="geofence '../limfjord_water.geojson': not a file in the allowed"
+    ):
         load_mission("m.toml", FileAccess((str(tmp_path / "m"),)))
 
 
@@ -102,13 +117,21 @@ def test_a_hung_read_times_out_and_hung_reads_are_capped() -> None:
 
 
 def test_named_files_and_allowed_folders(tmp_path) -> None:
-    assert named_files({"verb": "assign", "vessel": 1, "mission": "m.toml"}) == [("mission", "m.toml")]
-    assert named_files({"verb": "survey", "area": "a.geojson", "lines": "l.csv"}) == [("area", "a.geojson"),
-                                                                                      ("lines", "l.csv")]
+    assert named_files({"verb": "assign", "vessel": 1, "mission": "m.toml"}) == [
+        ("mission", "m.toml")
+    ]
+    assert named_files({"verb": "survey", "area": "a.geojson", "lines": "l.csv"}) == [
+        ("area", "a.geojson"),
+        ("lines", "l.csv"),
+    ]
     assert named_files({"verb": "status"}) == [] and named_files([1]) == []
-    assert allowed_folders(None, [str(tmp_path / "a.toml"), str(tmp_path / "b.toml")]) == (str(tmp_path),)
+    assert allowed_folders(None, [str(tmp_path / "a.toml"), str(tmp_path / "b.toml")]) == (
+        str(tmp_path),
+    )
     assert allowed_folders(("x",), [str(tmp_path / "a.toml")]) == ("x",)
-    assert issubclass(FileRefusedError, MissionFileError) and issubclass(OperatorFileError, ValueError)
+    assert issubclass(FileRefusedError, MissionFileError) and issubclass(
+        OperatorFileError, ValueError
+    )
     assert Path(bundled_mission_path()).exists()
 
 
@@ -116,14 +139,20 @@ def test_the_paths_table_resolves_its_folders_and_refuses_a_missing_one(tmp_path
     from gcs.config import ConfigError, config_from_dict
 
     (tmp_path / "missions").mkdir()
-    cfg = config_from_dict({"paths": {"missions": ["missions"], "max_file_bytes": 65536}}, "gcs.toml", base=tmp_path)
+    cfg = config_from_dict(
+        {"paths": {"missions": ["missions"], "max_file_bytes": 65536}}, "gcs.toml", base=tmp_path
+    )
     assert cfg.paths.missions == (str(tmp_path / "missions"),) and cfg.paths.max_file_bytes == 65536
-    assert config_from_dict({}, "gcs.toml").paths.missions is None  # default: the GCS's own files' folders
+    assert (
+        config_from_dict({}, "gcs.toml").paths.missions is None
+    )  # default: the GCS's own files' folders
     with pytest.raises(ConfigError, match="paths.missions: .* is not a directory"):
         config_from_dict({"paths": {"missions": ["nowhere"]}}, "gcs.toml", base=tmp_path)
     with pytest.raises(ConfigError, match="max_file_bytes"):
         config_from_dict({"paths": {"max_file_bytes": 10}}, "gcs.toml")
-    bundled = config_from_dict({"mission": [{"vessel": 1, "file": "limfjord"}]}, "gcs.toml", base=tmp_path)
+    bundled = config_from_dict(
+        {"mission": [{"vessel": 1, "file": "limfjord"}]}, "gcs.toml", base=tmp_path
+    )
     assert bundled.missions[0].file == "limfjord"  # a bundled name, in a config as in a command
 
 

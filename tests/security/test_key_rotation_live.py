@@ -26,7 +26,9 @@ def _states(path: Path) -> int:
 def _status(zport: int) -> dict:
     from gcs.bus import BusConfig, send_command
 
-    return send_command(BusConfig.client([f"tcp/127.0.0.1:{zport}"]), None, {"verb": "status"}, 10.0)["result"]
+    return send_command(
+        BusConfig.client([f"tcp/127.0.0.1:{zport}"]), None, {"verb": "status"}, 10.0
+    )["result"]
 
 
 def _keys(*args: str) -> None:
@@ -46,28 +48,63 @@ def test_keys_rotate_and_retire_on_sighup_while_a_boat_streams(tmp_path: Path) -
     states = tmp_path / "states.jsonl"
     keys = ["--signing-key", str(fleet), "--signing-key-dir", str(boats)]
     gcs_log, sim_log = tmp_path / "gcs.log", tmp_path / "sim.log"
-    with oceano_process("gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen", f"tcp/127.0.0.1:{zport}",
-                        "--states-out", str(states), *keys, log=gcs_log) as gcs, \
-         oceano_process("sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", *keys, "--sign-telemetry",
-                        "--json", log=sim_log) as sim:
+    with (
+        oceano_process(
+            "gcs",
+            "--link",
+            f"udpin:127.0.0.1:{port}",
+            "--zenoh-listen",
+            f"tcp/127.0.0.1:{zport}",
+            "--states-out",
+            str(states),
+            *keys,
+            log=gcs_log,
+        ) as gcs,
+        oceano_process(
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+            *keys,
+            "--sign-telemetry",
+            "--json",
+            log=sim_log,
+        ) as sim,
+    ):
         procs = [gcs, sim]
         wait_until(lambda: _states(states) >= 10, "the boat's first states", procs, 120)
 
         def reloaded(proc, log: Path, n: int) -> None:
             proc.send_signal(signal.SIGHUP)
-            wait_until(lambda: log.read_text().count("keys reloaded" if proc is gcs else "keys loaded") >= n,
-                       f"reload {n} of {log.name}", procs, 30)
+            wait_until(
+                lambda: (
+                    log.read_text().count("keys reloaded" if proc is gcs else "keys loaded") >= n
+                ),
+                f"reload {n} of {log.name}",
+                procs,
+                30,
+            )
 
         _keys("rotate", str(boats / "1.key"))
         _keys("rotate", str(fleet))
         new_own = load_key(boats / "1.key")
         reloaded(gcs, gcs_log, 1)
         before = _states(states)
-        wait_until(lambda: _states(states) >= before + 5, "states after the GCS's reload", procs, 60)
+        wait_until(
+            lambda: _states(states) >= before + 5, "states after the GCS's reload", procs, 60
+        )
         assert _status(zport)["keys"]["on_previous_key"] == [1]  # the boat has not reloaded yet
         reloaded(sim, sim_log, 2)  # the first line is the start-up's
-        wait_until(lambda: _status(zport)["keys"]["on_previous_key"] == [], "the uplink on the new key", procs, 60)
-        overlap_frames = _status(zport)["keys"]["previous_key_frames"]  # the old key's, until the boat moved
+        wait_until(
+            lambda: _status(zport)["keys"]["on_previous_key"] == [],
+            "the uplink on the new key",
+            procs,
+            60,
+        )
+        overlap_frames = _status(zport)["keys"][
+            "previous_key_frames"
+        ]  # the old key's, until the boat moved
         _keys("retire", str(fleet))
         _keys("retire", str(boats / "1.key"))
         reloaded(gcs, gcs_log, 2)
@@ -84,5 +121,9 @@ def test_keys_rotate_and_retire_on_sighup_while_a_boat_streams(tmp_path: Path) -
     assert status["refused"]["future"] == 0 and [v["vessel"] for v in status["vessels"]] == [1]
     (boat,) = json.loads(sim_log.read_text().strip().splitlines()[-1])["boats"]
     assert boat["frames_in"] > 10
-    assert boat["rejected_bad_signature"] == 0 and boat["rejected_replay"] == 0 and boat["rejected_future"] == 0
+    assert (
+        boat["rejected_bad_signature"] == 0
+        and boat["rejected_replay"] == 0
+        and boat["rejected_future"] == 0
+    )
     assert old_own != new_own

@@ -15,8 +15,8 @@ import pytest
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.core.commands import CommandError
 from gcs.config import GcsConfig, LinkConfig
+from gcs.core.commands import CommandError
 from gcs.service import CommandFailed, GcsService
 
 
@@ -41,7 +41,9 @@ async def _until(predicate, limit: int = 400) -> bool:
     return predicate()
 
 
-def test_injected_faults_are_survived_counted_and_logged_once(caplog: pytest.LogCaptureFixture) -> None:
+def test_injected_faults_are_survived_counted_and_logged_once(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
     async def scenario() -> None:
         service = GcsService(GcsConfig(links=(LinkConfig("udpin:127.0.0.1:0"),)))
         core = service.core
@@ -73,15 +75,21 @@ def test_injected_faults_are_survived_counted_and_logged_once(caplog: pytest.Log
             with pytest.raises(CommandFailed, match="injected in a command"):
                 service.command({"verb": "status"})
             # The two commands that killed the GCS after replying ok are refused before anything changes.
-            for bad in ({"verb": "set_rates", "rate_hz": 0.001},
-                        {"verb": "assign", "vessel": 1, "waypoints": [[0, 0], [3e7, 0]]}):
+            for bad in (
+                {"verb": "set_rates", "rate_hz": 0.001},
+                {"verb": "assign", "vessel": 1, "waypoints": [[0, 0], [3e7, 0]]},
+            ):
                 with pytest.raises(CommandError):
                     service.command(bad)
             status = service.command({"verb": "status"})
             beacons = core.stats["beacons"]
             assert await _until(lambda: core.stats["beacons"] >= beacons + 2)  # the loop goes on
             faults = status["service"]["faults"]
-            assert faults == {"tick:RuntimeError": 1, "handle:KeyError": 1, "command:ZeroDivisionError": 1}
+            assert faults == {
+                "tick:RuntimeError": 1,
+                "handle:KeyError": 1,
+                "command:ZeroDivisionError": 1,
+            }
             assert status["service"]["command_errors"] == 3
             for k in range(6, 8):
                 send(k)

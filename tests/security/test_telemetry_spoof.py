@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.demo import free_tcp_port, free_udp_port
@@ -36,13 +36,24 @@ def _forgeries(keys=(None, OTHER_KEY), strangers: bool = True) -> list[bytes]:
     out = []
     for key in keys:
         enc = Encoder(1, 1, signing_key=key)
-        lead = [dataclasses.replace(s, x_m=s.x_m + FAKE_X_M, time_boot_ms=s.time_boot_ms + 2_500_000)
-                for s in realistic_samples(5)]
+        lead = [
+            dataclasses.replace(s, x_m=s.x_m + FAKE_X_M, time_boot_ms=s.time_boot_ms + 2_500_000)
+            for s in realistic_samples(5)
+        ]
         out.append(enc.encode(dm.split_batches(lead, 5)[0]))
         out.append(enc.encode(dm.PathAck(1, 0, 40, 39)))
-        out.append(enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                                            mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4,
-                                                            mav.MAV_STATE_ACTIVE, 3)))
+        out.append(
+            enc.encode(
+                mav.MAVLink_heartbeat_message(
+                    mav.MAV_TYPE_SURFACE_BOAT,
+                    mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                    mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    4,
+                    mav.MAV_STATE_ACTIVE,
+                    3,
+                )
+            )
+        )
     for sysid in range(10, 18) if strangers else ():  # eight ids nobody flies
         out.append(Encoder(sysid, 1).encode(dm.split_batches(realistic_samples(5), 5)[0]))
     return out
@@ -60,7 +71,9 @@ def _states(path: Path) -> list[dict]:
     return out
 
 
-def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> tuple[list[dict], int, int, dict]:
+def _fly_under_attack(
+    tmp_path: Path, keys: list[str], forged: list[bytes]
+) -> tuple[list[dict], int, int, dict]:
     """One signed SITL boat flies MISSION with a GCS (both given the key options ``keys``) while
     the attacker sends ``forged`` all mission long; returns the states, frames sent, bytes the
     attacker heard back, and the GCS's status at the end."""
@@ -70,13 +83,41 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
     mission.write_text(MISSION)
     port, zport = free_udp_port(), free_tcp_port()
     states, gcs_log = tmp_path / "states.jsonl", open(tmp_path / "gcs.log", "wb")
-    gcs = subprocess.Popen(PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
-                                 f"tcp/127.0.0.1:{zport}", "--states-out", str(states), "--time-scale", "10",
-                                 *keys, "--mission", f"1:{mission}"],
-                           stdout=subprocess.DEVNULL, stderr=gcs_log)
-    sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                                 *keys, "--sign-telemetry"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    gcs = subprocess.Popen(
+        PY
+        + [
+            "gcs",
+            "--link",
+            f"udpin:127.0.0.1:{port}",
+            "--zenoh-listen",
+            f"tcp/127.0.0.1:{zport}",
+            "--states-out",
+            str(states),
+            "--time-scale",
+            "10",
+            *keys,
+            "--mission",
+            f"1:{mission}",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=gcs_log,
+    )
+    sim = subprocess.Popen(
+        PY
+        + [
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            "10",
+            *keys,
+            "--sign-telemetry",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     attacker.bind(("127.0.0.1", 0))
     attacker.setblocking(False)
@@ -98,7 +139,9 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
                 break
             time.sleep(0.1)
         assert gcs.poll() is None, f"the GCS exited: {(tmp_path / 'gcs.log').read_text()[-2000:]}"
-        reply = send_command(BusConfig.client([f"tcp/127.0.0.1:{zport}"]), None, {"verb": "status"}, 10.0)
+        reply = send_command(
+            BusConfig.client([f"tcp/127.0.0.1:{zport}"]), None, {"verb": "status"}, 10.0
+        )
         status = reply["result"]
     finally:
         attacker.close()
@@ -115,14 +158,24 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
 
 
 def _key(path: Path) -> Path:
-    assert subprocess.run(PY + ["keys", "create", str(path)], capture_output=True, timeout=60).returncode == 0
+    assert (
+        subprocess.run(
+            PY + ["keys", "create", str(path)], capture_output=True, timeout=60
+        ).returncode
+        == 0
+    )
     return path
 
 
-def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_slot(tmp_path: Path) -> None:
-    got, sent, heard, status = _fly_under_attack(tmp_path, ["--signing-key", str(_key(tmp_path / "fleet.key"))],
-                                                 _forgeries())
-    assert got and got[-1]["mission"]["finished"], "the genuine mission did not complete under attack"
+def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_slot(
+    tmp_path: Path,
+) -> None:
+    got, sent, heard, status = _fly_under_attack(
+        tmp_path, ["--signing-key", str(_key(tmp_path / "fleet.key"))], _forgeries()
+    )
+    assert got and got[-1]["mission"]["finished"], (
+        "the genuine mission did not complete under attack"
+    )
     assert sent > 500
     # Not one forged sample reached the fused state, and only vessel 1 was ever published.
     assert {s["vessel"] for s in got} == {1}
@@ -132,7 +185,9 @@ def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_
     assert idx == sorted(idx) and max(b - a for a, b in zip(idx, idx[1:])) <= 10
     # From the genuine start on, no forged HOLD or disarm ever showed.
     started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
-    assert all(s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"])
+    assert all(
+        s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"]
+    )
     # The spoofer's address never got the boat's uplink, nor a beacon.
     assert heard == 0
     # The refusals are counted, by reason, and no stranger got a slot.
@@ -149,15 +204,20 @@ def test_with_per_boat_keys_the_fleet_key_forges_nothing_of_vessel_1(tmp_path: P
     (tmp_path / "boats").mkdir()
     _key(tmp_path / "boats" / "1.key")
     keys = ["--signing-key", str(fleet), "--signing-key-dir", str(tmp_path / "boats")]
-    got, sent, heard, status = _fly_under_attack(tmp_path, keys, _forgeries(keys=(load_key(fleet),),
-                                                                            strangers=False))
-    assert got and got[-1]["mission"]["finished"], "the genuine mission did not complete under attack"
+    got, sent, heard, status = _fly_under_attack(
+        tmp_path, keys, _forgeries(keys=(load_key(fleet),), strangers=False)
+    )
+    assert got and got[-1]["mission"]["finished"], (
+        "the genuine mission did not complete under attack"
+    )
     assert sent > 150 and heard == 0
     assert {s["vessel"] for s in got} == {1} and max(abs(s["x_m"]) for s in got) < 500
     idx = [s["mission"]["current_index"] for s in got if "mission" in s]
     assert idx == sorted(idx) and max(b - a for a, b in zip(idx, idx[1:])) <= 10
     started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
-    assert all(s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"])
+    assert all(
+        s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"]
+    )
     # The fleet-signed frames in vessel 1's name are refused and counted (not all that were sent
     # reach the verifier: 156 of 522 on one loaded run).
     assert status["refused"]["bad_signature"] > 100 and status["refused"]["replay"] == 0

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from simulator.control import LqrWeights, control_law, design_lqr, feedforward
-from simulator.dynamics import BoatParams, integrate, f
+from simulator.dynamics import BoatParams, f, integrate
 
 P = BoatParams()
 G = design_lqr(P)
@@ -30,8 +30,11 @@ def test_error_form_equals_paper_form_for_constant_reference():
         x = rng.normal(scale=[0.3, 0.2, 0.05])
         r = np.array([rng.uniform(0, 2.5), rng.uniform(-0.5, 0.5)])
         ours = control_law(x, np.array([r[0], r[1], 0.0]), G, P)
-        paper = np.clip(G.N @ r - G.F_opt @ x, [P.thrust_min_n, -P.torque_max_nm],
-                        [P.thrust_max_n, P.torque_max_nm])
+        paper = np.clip(
+            G.N @ r - G.F_opt @ x,
+            [P.thrust_min_n, -P.torque_max_nm],
+            [P.thrust_max_n, P.torque_max_nm],
+        )
         np.testing.assert_allclose(ours, paper, atol=1e-9)
 
 

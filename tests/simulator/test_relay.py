@@ -28,8 +28,16 @@ async def _scenario(params):
     gcs, boat_a, boat_b = _sock(), _sock(), _sock()
     stop, ready = asyncio.Event(), asyncio.get_running_loop().create_future()
     gcs_port = gcs.getsockname()[1]
-    task = asyncio.ensure_future(serve("udpin:127.0.0.1:0", f"udpout:127.0.0.1:{gcs_port}", params,
-                                       seed=1, stop=stop, on_ready=ready.set_result))
+    task = asyncio.ensure_future(
+        serve(
+            "udpin:127.0.0.1:0",
+            f"udpout:127.0.0.1:{gcs_port}",
+            params,
+            seed=1,
+            stop=stop,
+            on_ready=ready.set_result,
+        )
+    )
     try:
         addrs = await asyncio.wait_for(ready, 2.0)
         relay_boats = addrs["boats"]
@@ -48,7 +56,7 @@ async def _scenario(params):
         for _ in range(2):
             try:
                 results.append((await _recv(loop, gcs, timeout=0.5))[0])
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 break
     finally:
         stop.set()
@@ -78,6 +86,16 @@ def test_endpoint_parsing_and_cli_arguments():
     for bad in ("tcp:1.2.3.4:5", "udpin:14550", "udpin:host:notaport", "udpout:h:70000"):
         with pytest.raises(RelayError):
             Endpoint.parse(bad)
-    args = build_parser().parse_args(["link", "--boats-side", "udpin:0.0.0.0:1", "--gcs-side",
-                                      "udpout:127.0.0.1:2", "--burst", "0.01,0.3", "--csma"])
+    args = build_parser().parse_args(
+        [
+            "link",
+            "--boats-side",
+            "udpin:0.0.0.0:1",
+            "--gcs-side",
+            "udpout:127.0.0.1:2",
+            "--burst",
+            "0.01,0.3",
+            "--csma",
+        ]
+    )
     assert args.csma and args.baud == 9600.0 and args.burst == "0.01,0.3"

@@ -12,14 +12,13 @@ import tty
 import numpy as np
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.sitl.vehicle_io import serve
 from planner import GeoOrigin, bundled_mission_path, load_mission, plan_mission
 from simulator.clock import PacedClock
 from simulator.fleet import SimFleet
 from simulator.paths import cross_track_error
-
 from tests.procs import free_udp_port, sim_process
 
 
@@ -42,12 +41,31 @@ def test_heartbeats_and_a_command_over_a_serial_pty():
         sent_cmd = False
         try:
             while time.monotonic() < deadline:
-                os.write(master, gcs.encode(mav.MAVLink_heartbeat_message(
-                    mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)))
+                os.write(
+                    master,
+                    gcs.encode(
+                        mav.MAVLink_heartbeat_message(
+                            mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+                        )
+                    ),
+                )
                 if not sent_cmd and got:
                     # Split across two writes: the serial parser must join the pieces.
-                    frame = gcs.encode(mav.MAVLink_command_long_message(
-                        1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))
+                    frame = gcs.encode(
+                        mav.MAVLink_command_long_message(
+                            1,
+                            1,
+                            mav.MAV_CMD_REQUEST_MESSAGE,
+                            0,
+                            mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                            0,
+                            0,
+                            0,
+                            0,
+                            0,
+                            0,
+                        )
+                    )
                     os.write(master, frame[:7])
                     await asyncio.sleep(0.02)
                     os.write(master, frame[7:])
@@ -89,8 +107,15 @@ def test_udpin_boats_listen_on_consecutive_ports_and_answer_their_peer():
     async def scenario() -> dict:
         stop = asyncio.Event()
         ready = asyncio.Event()
-        task = asyncio.ensure_future(serve(sim, f"udpin:127.0.0.1:{base}", PacedClock(5.0), stop,
-                                           on_ready=lambda links: ready.set()))
+        task = asyncio.ensure_future(
+            serve(
+                sim,
+                f"udpin:127.0.0.1:{base}",
+                PacedClock(5.0),
+                stop,
+                on_ready=lambda links: ready.set(),
+            )
+        )
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1", 0))
         sock.setblocking(False)
@@ -101,8 +126,14 @@ def test_udpin_boats_listen_on_consecutive_ports_and_answer_their_peer():
             parser = FrameParser(datagram=True)
             while time.monotonic() < deadline and len(seen) < 2:
                 for k in range(2):
-                    sock.sendto(gcs.encode(mav.MAVLink_heartbeat_message(
-                        mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)), ("127.0.0.1", base + k))
+                    sock.sendto(
+                        gcs.encode(
+                            mav.MAVLink_heartbeat_message(
+                                mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+                            )
+                        ),
+                        ("127.0.0.1", base + k),
+                    )
                 await asyncio.sleep(0.02)
                 while True:
                     try:
@@ -133,14 +164,29 @@ def test_oceano_sim_two_boats_on_the_limfjord_mission_with_truth_and_plots(tmp_p
     sources: dict[int, set] = {}
     parser_by_addr: dict = {}
     try:
-        with sim_process("--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "20",
-                         "--mission", str(bundled_mission_path()), "--duration", "80", "--seed", "4",
-                         "--truth-out", str(truth), "--plot", str(plots)) as proc:
+        with sim_process(
+            "--boats",
+            "2",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            "20",
+            "--mission",
+            str(bundled_mission_path()),
+            "--duration",
+            "80",
+            "--seed",
+            "4",
+            "--truth-out",
+            str(truth),
+            "--plot",
+            str(plots),
+        ) as proc:
             deadline = time.monotonic() + 60.0
             while proc.poll() is None and time.monotonic() < deadline:
                 try:
                     data, addr = sock.recvfrom(4096)
-                except socket.timeout:
+                except TimeoutError:
                     continue
                 parser = parser_by_addr.setdefault(addr, FrameParser(datagram=True))
                 for ev in parser.feed(data):
@@ -163,4 +209,8 @@ def test_oceano_sim_two_boats_on_the_limfjord_mission_with_truth_and_plots(tmp_p
         late = t > 40.0
         assert np.max(cross_track_error(x[late], y[late], path.x_m, path.y_m)) < 2.0
     for s in (1, 2):
-        assert sorted(p.name for p in (plots / f"boat{s}").iterdir()) == ["heading.png", "speed.png", "track.png"]
+        assert sorted(p.name for p in (plots / f"boat{s}").iterdir()) == [
+            "heading.png",
+            "speed.png",
+            "track.png",
+        ]

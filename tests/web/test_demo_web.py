@@ -20,15 +20,34 @@ pytestmark = pytest.mark.e2e
 
 def test_the_demo_prints_the_web_consoles_address_and_it_shows_the_boat(tmp_path: Path) -> None:
     web_port = free_tcp_port()
-    with oceano_process("demo", "--boats", "1", "--speed", "10", "--duration", "300", "--consoles", "0",
-                        "--no-table", "--out", str(tmp_path / "out"), "--zenoh-port", str(free_tcp_port()),
-                        "--web-port", str(web_port)) as proc:
+    with oceano_process(
+        "demo",
+        "--boats",
+        "1",
+        "--speed",
+        "10",
+        "--duration",
+        "300",
+        "--consoles",
+        "0",
+        "--no-table",
+        "--out",
+        str(tmp_path / "out"),
+        "--zenoh-port",
+        str(free_tcp_port()),
+        "--web-port",
+        str(web_port),
+    ) as proc:
         lines: list[str] = []
         reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
         reader.start()
         url, token, vessels, end = None, None, 0, time.monotonic() + 90
         while time.monotonic() < end and proc.poll() is None and not vessels:
-            found = [m for line in list(lines) if (m := re.search(r"web console: (http://\S+/)\?token=(\S+)", line))]
+            found = [
+                m
+                for line in list(lines)
+                if (m := re.search(r"web console: (http://\S+/)\?token=(\S+)", line))
+            ]
             if found:
                 url, token = found[0].groups()
                 try:
