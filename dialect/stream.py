@@ -56,7 +56,9 @@ MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
 
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mav.mavlink_map.items()}
 #: Each message id's full payload length (bytes, before MAVLink 2's trailing-zero truncation).
-MAX_PAYLOAD_LEN: dict[int, int] = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
+MAX_PAYLOAD_LEN: dict[int, int] = {
+    msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()
+}
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _UNBOUNDED = sys.maxsize  # a serial stream is bounded by its baud rate, not per read
 
