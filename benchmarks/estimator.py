@@ -27,7 +27,14 @@ import numpy as np  # noqa: E402
 from filterpy.kalman import KalmanFilter  # noqa: E402
 
 from estimator import (  # noqa: E402
-    EstimatorConfig, FleetFilter, H, Measurement, VesselFilter, make_model, predict, update,
+    EstimatorConfig,
+    FleetFilter,
+    H,
+    Measurement,
+    VesselFilter,
+    make_model,
+    predict,
+    update,
 )
 from estimator.measurement import sensor_variances  # noqa: E402
 
@@ -64,8 +71,10 @@ def per_vessel():
         st["x"], st["P"], _ = update(x, P, zs[next(i) % 4096], R, H, mask)
 
     vf = VesselFilter(cfg, x0=np.zeros(9), P0=np.eye(9), t0_s=0.0)
-    ms = [Measurement(0.2 * (k + 1) + rng.uniform(-0.01, 0.01) // 0.001 * 0.001, zs[k % 4096], mask)
-          for k in range(60000)]
+    ms = [
+        Measurement(0.2 * (k + 1) + rng.uniform(-0.01, 0.01) // 0.001 * 0.001, zs[k % 4096], mask)
+        for k in range(60000)
+    ]
     it = iter(ms)
 
     def step():
@@ -74,9 +83,13 @@ def per_vessel():
     t_fp, t_ours, t_step = _best(fp, 2000), _best(ours, 2000), _best(step, 2000)
     print("per-vessel predict+update latency (µs)")
     print(f"  filterpy KalmanFilter          {t_fp * 1e6:8.1f}")
-    print(f"  estimator predict+update       {t_ours * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_ours:5.2f}")
-    print(f"  estimator VesselFilter.step    {t_step * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_step:5.2f}"
-          "  (full pipeline, ms timestamps)")
+    print(
+        f"  estimator predict+update       {t_ours * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_ours:5.2f}"
+    )
+    print(
+        f"  estimator VesselFilter.step    {t_step * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_step:5.2f}"
+        "  (full pipeline, ms timestamps)"
+    )
     return t_fp
 
 
@@ -105,7 +118,9 @@ def _fleet_rate(cfg, backend, N, rng):
 def fleet(t_fp):
     cfg = EstimatorConfig()
     print("fleet throughput (vessel-updates/s)")
-    print(f"  {'N':>6}  {'numba':>10}  {'numpy':>10}  {'filterpy loop':>13}  {'numba/fp':>8}  {'numpy/fp':>8}")
+    print(
+        f"  {'N':>6}  {'numba':>10}  {'numpy':>10}  {'filterpy loop':>13}  {'numba/fp':>8}  {'numpy/fp':>8}"
+    )
     for N in (1, 10, 100, 1000, 10000):
         rates = {be: _fleet_rate(cfg, be, N, np.random.default_rng(1)) for be in _BACKENDS}
         rng = np.random.default_rng(1)
@@ -130,8 +145,10 @@ def fleet(t_fp):
         else:
             theirs = 1.0 / t_fp
             note = " (filterpy: per-vessel latency, linear in N)"
-        print(f"  {N:>6}  {rates['numba']:10.0f}  {rates['numpy']:10.0f}  {theirs:13.0f}"
-              f"  {rates['numba'] / theirs:8.1f}  {rates['numpy'] / theirs:8.1f}{note}")
+        print(
+            f"  {N:>6}  {rates['numba']:10.0f}  {rates['numpy']:10.0f}  {theirs:13.0f}"
+            f"  {rates['numba'] / theirs:8.1f}  {rates['numpy'] / theirs:8.1f}{note}"
+        )
 
 
 def single_sample():
@@ -155,7 +172,7 @@ def single_sample():
             j = next(k) % n
             i = who[j]
             t[i] += 0.2
-            ff.step(np.array([i]), t[i:i + 1], z[j], valid)
+            ff.step(np.array([i]), t[i : i + 1], z[j], valid)
 
         print(f"  {backend:<6} {_best(one, n, repeat=5) * 1e6:8.1f}")
 

@@ -27,7 +27,9 @@ def main() -> None:
         print()
     print("batch length sweep (unsigned): samples per frame -> bytes per sample, max boats")
     for n in (1, 2, 3, 5, 8, 10, 20):
-        b = {e.name: e for e in measure(LinkParams(baud=args.baud, rate_hz=args.rate, batch_len=n))}["oceano_batch"]
+        b = {
+            e.name: e for e in measure(LinkParams(baud=args.baud, rate_hz=args.rate, batch_len=n))
+        }["oceano_batch"]
         print(f"  {n:>3} -> {b.bytes_per_sample:6.2f} B, {b.max_boats} boats")
 
 

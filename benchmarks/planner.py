@@ -41,7 +41,9 @@ from planner import VehicleLimits, plan_path  # noqa: E402
 
 def random_mission(n: int = 100, seed: int = 7) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    heads = rng.uniform(-np.pi, np.pi) + np.concatenate([[0.0], np.cumsum(rng.uniform(-2.6, 2.6, n - 2))])
+    heads = rng.uniform(-np.pi, np.pi) + np.concatenate(
+        [[0.0], np.cumsum(rng.uniform(-2.6, 2.6, n - 2))]
+    )
     legs = rng.uniform(60.0, 200.0, n - 1)
     steps = np.column_stack([legs * np.cos(heads), legs * np.sin(heads)])
     return np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
@@ -74,7 +76,10 @@ def dubins_csc(p0, th0, p1, th1, radius):
             a1 = ((s1 * (th1 - psi)) % (2 * math.pi)) * radius
             total = a0 + straight + a1
             if best is None or total < best[0]:
-                best = (total, [("arc", a0, s0 / radius), ("line", straight, 0.0), ("arc", a1, s1 / radius)])
+                best = (
+                    total,
+                    [("arc", a0, s0 / radius), ("line", straight, 0.0), ("arc", a1, s1 / radius)],
+                )
     return best
 
 
@@ -85,16 +90,27 @@ def sample_pieces(p0, th0, pieces, ds):
     for _, length, k in pieces:
         u = np.arange(0.0, length, ds)
         if k == 0.0:
-            xs.append(x + u * math.cos(th)); ys.append(y + u * math.sin(th)); ths.append(np.full(u.shape, th))
+            xs.append(x + u * math.cos(th))
+            ys.append(y + u * math.sin(th))
+            ths.append(np.full(u.shape, th))
             x, y = x + length * math.cos(th), y + length * math.sin(th)
         else:
             t = th + k * u
-            xs.append(x + (np.sin(t) - math.sin(th)) / k); ys.append(y - (np.cos(t) - math.cos(th)) / k)
+            xs.append(x + (np.sin(t) - math.sin(th)) / k)
+            ys.append(y - (np.cos(t) - math.cos(th)) / k)
             ths.append(t)
             te = th + k * length
-            x, y, th = x + (math.sin(te) - math.sin(th)) / k, y - (math.cos(te) - math.cos(th)) / k, te
+            x, y, th = (
+                x + (math.sin(te) - math.sin(th)) / k,
+                y - (math.cos(te) - math.cos(th)) / k,
+                te,
+            )
         ks.append(np.full(u.shape, k))
-    return (np.concatenate(xs), np.concatenate(ys), np.concatenate(ths), np.concatenate(ks)), (x, y, th)
+    return (np.concatenate(xs), np.concatenate(ys), np.concatenate(ths), np.concatenate(ks)), (
+        x,
+        y,
+        th,
+    )
 
 
 # ---------------------------------------------------------------------------- peers
@@ -130,8 +146,11 @@ def peer_path(path, wp, ds, method, radius):
         else:
             total, pieces = dubins_csc(a, th_in, e, th_out, radius)
             (x, y, th, kk), end = sample_pieces(a, th_in, pieces, ds)
-            worst_end = max(worst_end, math.hypot(end[0] - e[0], end[1] - e[1]),
-                            abs(math.remainder(end[2] - th_out, 2 * math.pi)))
+            worst_end = max(
+                worst_end,
+                math.hypot(end[0] - e[0], end[1] - e[1]),
+                abs(math.remainder(end[2] - th_out, 2 * math.pi)),
+            )
             kappa_parts.append(kk)
             length += total
         prev_end = e
@@ -159,7 +178,9 @@ def main(runs: int = 30) -> None:
     exact = plan_path(wp, limits=lim, spacing_m=ds)
     herm = plan_path(wp, limits=lim, spacing_m=ds, turn_model="hermite")
     t_exact = timed(lambda: plan_path(wp, limits=lim, spacing_m=ds), runs)
-    t_herm = timed(lambda: plan_path(wp, limits=lim, spacing_m=ds, turn_model="hermite"), max(5, runs // 3))
+    t_herm = timed(
+        lambda: plan_path(wp, limits=lim, spacing_m=ds, turn_model="hermite"), max(5, runs // 3)
+    )
     k_pc, len_pc, _ = peer_path(exact, wp, ds, "pyclothoids", radius)
     k_db, len_db, end_err = peer_path(exact, wp, ds, "dubins", radius)
     assert end_err < 1e-6, f"Dubins construction misses its end pose by {end_err}"
@@ -167,27 +188,47 @@ def main(runs: int = 30) -> None:
     t_db = timed(lambda: peer_path(exact, wp, ds, "dubins", radius), max(5, runs // 3))
 
     n_turns = sum(1 for t in exact.turns if t.key_points)
-    print(f"mission: {len(wp)} waypoints, {n_turns} turns, {len(exact)} sub-waypoints at {ds:g} m, "
-          f"{exact.length_m:.1f} m; kappa_max {lim.kappa_max_1pm():.4f} 1/m, "
-          f"sigma*ds {lim.sharpness_1pm2() * ds:.4f} 1/m, lowered turns "
-          f"{sum(t.speed_lowered for t in exact.turns)}")
+    print(
+        f"mission: {len(wp)} waypoints, {n_turns} turns, {len(exact)} sub-waypoints at {ds:g} m, "
+        f"{exact.length_m:.1f} m; kappa_max {lim.kappa_max_1pm():.4f} 1/m, "
+        f"sigma*ds {lim.sharpness_1pm2() * ds:.4f} 1/m, lowered turns "
+        f"{sum(t.speed_lowered for t in exact.turns)}"
+    )
     hdr = f"{'method':<22}{'max |dk| (1/m)':>16}{'max |k| (1/m)':>15}{'length (m)':>13}{'time median (ms)':>18}{'min (ms)':>10}"
     print(hdr)
     rows = [
-        ("oceano exact (G2)", np.abs(np.diff(exact.curvature_1pm)).max(), np.abs(exact.curvature_1pm).max(), exact.length_m, t_exact),
-        ("oceano hermite", np.abs(np.diff(herm.curvature_1pm)).max(), np.abs(herm.curvature_1pm).max(), herm.length_m, t_herm),
+        (
+            "oceano exact (G2)",
+            np.abs(np.diff(exact.curvature_1pm)).max(),
+            np.abs(exact.curvature_1pm).max(),
+            exact.length_m,
+            t_exact,
+        ),
+        (
+            "oceano hermite",
+            np.abs(np.diff(herm.curvature_1pm)).max(),
+            np.abs(herm.curvature_1pm).max(),
+            herm.length_m,
+            t_herm,
+        ),
         ("pyclothoids G1Hermite", np.abs(np.diff(k_pc)).max(), np.abs(k_pc).max(), len_pc, t_pc),
         ("dubins CSC (own impl)", np.abs(np.diff(k_db)).max(), np.abs(k_db).max(), len_db, t_db),
     ]
     for name, dk, kmax, length, (med, mn) in rows:
-        print(f"{name:<22}{dk:>16.4f}{kmax:>15.4f}{length:>13.1f}{med * 1e3:>18.2f}{mn * 1e3:>10.2f}")
+        print(
+            f"{name:<22}{dk:>16.4f}{kmax:>15.4f}{length:>13.1f}{med * 1e3:>18.2f}{mn * 1e3:>10.2f}"
+        )
     dev = max(t.hermite_deviation_m for t in herm.turns if t.hermite_deviation_m is not None)
     print(f"hermite fit: largest deviation from the exact curve {dev * 100:.2f} cm")
-    print(f"ratios: time oceano/pyclothoids {t_exact[0] / t_pc[0]:.2f}, oceano/dubins {t_exact[0] / t_db[0]:.2f}; "
-          f"max curvature jump pyclothoids/oceano {rows[2][1] / rows[0][1]:.1f}, dubins/oceano {rows[3][1] / rows[0][1]:.1f}")
+    print(
+        f"ratios: time oceano/pyclothoids {t_exact[0] / t_pc[0]:.2f}, oceano/dubins {t_exact[0] / t_db[0]:.2f}; "
+        f"max curvature jump pyclothoids/oceano {rows[2][1] / rows[0][1]:.1f}, dubins/oceano {rows[3][1] / rows[0][1]:.1f}"
+    )
     budget = 20.0
-    print(f"budget: 100-waypoint mission at 1 m in {t_exact[0] * 1e3:.2f} ms (median) "
-          f"<= {budget:.0f} ms: {'OK' if t_exact[0] * 1e3 <= budget else 'OVER'}")
+    print(
+        f"budget: 100-waypoint mission at 1 m in {t_exact[0] * 1e3:.2f} ms (median) "
+        f"<= {budget:.0f} ms: {'OK' if t_exact[0] * 1e3 <= budget else 'OVER'}"
+    )
 
 
 if __name__ == "__main__":

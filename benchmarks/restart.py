@@ -27,14 +27,16 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
+sys.path.insert(
+    0, str(Path(__file__).resolve().parents[1])
+)  # the repository, before benchmarks/gcs.py
 
-from dialect._generated import oceano as mav  # noqa: E402
-from dialect.stream import Frame, FrameParser  # noqa: E402
-from gcs.core import Alive, CoreConfig, GcsCore, Send  # noqa: E402
-from gcs.sitl.harness import Harness  # noqa: E402
-from simulator.fleet import SimFleet  # noqa: E402
-from simulator.radio import RadioChannel, RadioParams  # noqa: E402
+import dialect as mav
+from dialect.stream import Frame, FrameParser
+from gcs.core import Alive, CoreConfig, GcsCore, Send
+from gcs.sitl.harness import Harness
+from simulator.fleet import SimFleet
+from simulator.radio import RadioChannel, RadioParams
 
 
 def _run(seed: int, boats: int, gap_s: float, after_s: float, restored: bool) -> dict:
@@ -45,8 +47,15 @@ def _run(seed: int, boats: int, gap_s: float, after_s: float, restored: bool) ->
     h = Harness(core, sim, radio, keep_states=False)
     h.run(15.0)
     for s in range(1, boats + 1):
-        core.command({"verb": "assign", "vessel": s, "start": True,
-                      "waypoints": [[0.0, 20.0 * s], [400.0, 20.0 * s], [400.0, 20.0 * s + 60.0]]}, h.t_s)
+        core.command(
+            {
+                "verb": "assign",
+                "vessel": s,
+                "start": True,
+                "waypoints": [[0.0, 20.0 * s], [400.0, 20.0 * s], [400.0, 20.0 * s + 60.0]],
+            },
+            h.t_s,
+        )
     h.run(40.0)
     vessels = core.snapshot(sorted(core.vessels))
     core.dirty_channels = set(core.channels)
@@ -64,8 +73,10 @@ def _run(seed: int, boats: int, gap_s: float, after_s: float, restored: bool) ->
         if isinstance(a, Alive) and not a.alive:
             counts["lost"] += 1
         elif isinstance(a, Send):
-            counts["plans_sent"] += sum(isinstance(e, Frame) and e.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
-                                        for e in parser.feed(a.data))
+            counts["plans_sent"] += sum(
+                isinstance(e, Frame) and e.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
+                for e in parser.feed(a.data)
+            )
 
     h.gcs, h.gcs_muted, h.on_action = new, False, on_action
     collisions0, restart_s = radio.stats.collisions, h.t_s
@@ -82,17 +93,30 @@ def _run(seed: int, boats: int, gap_s: float, after_s: float, restored: bool) ->
         k = int((h.t_s - first_beacon) / plan.cycle_s)
         while len(heard_cycles) <= k:
             heard_cycles.append(set())
-        heard_cycles[k] |= {vid for vid, r in new.registry.vessels.items()
-                            if r.heard and h.t_s - r.last_seen_s < 0.05 + 1e-9
-                            and plan.slot_of(vid) is not None and new.vessels[vid].plan_id_acked == plan.plan_id}
-        if back is None and k >= 1 and len(heard_cycles[k - 1]) == boats and len(heard_cycles[k]) == boats:
+        heard_cycles[k] |= {
+            vid
+            for vid, r in new.registry.vessels.items()
+            if r.heard
+            and h.t_s - r.last_seen_s < 0.05 + 1e-9
+            and plan.slot_of(vid) is not None
+            and new.vessels[vid].plan_id_acked == plan.plan_id
+        }
+        if (
+            back is None
+            and k >= 1
+            and len(heard_cycles[k - 1]) == boats
+            and len(heard_cycles[k]) == boats
+        ):
             back = k
-    return {"collisions": radio.stats.collisions - collisions0, "lost": counts["lost"],
-            "plans_sent": counts["plans_sent"],
-            "slots_dropped": sum(sum(c.schedule.plans_dropped.values()) for c in sim.cores),
-            "first_beacon_s": None if first_beacon is None else round(first_beacon - restart_s, 2),
-            "back_cycles": back,
-            "advanced": sum(v.path.current_index - at[v.vid] for v in new.vessels.values())}
+    return {
+        "collisions": radio.stats.collisions - collisions0,
+        "lost": counts["lost"],
+        "plans_sent": counts["plans_sent"],
+        "slots_dropped": sum(sum(c.schedule.plans_dropped.values()) for c in sim.cores),
+        "first_beacon_s": None if first_beacon is None else round(first_beacon - restart_s, 2),
+        "back_cycles": back,
+        "advanced": sum(v.path.current_index - at[v.vid] for v in new.vessels.values()),
+    }
 
 
 def main() -> None:
@@ -102,23 +126,29 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--after", type=float, default=60.0, help="seconds judged after the restart")
     args = ap.parse_args()
-    print(f"{args.boats} boats at 5 % loss, GCS killed mid-mission, {args.gap:g} s without it, "
-          f"{args.after:g} s judged after the restart")
+    print(
+        f"{args.boats} boats at 5 % loss, GCS killed mid-mission, {args.gap:g} s without it, "
+        f"{args.after:g} s judged after the restart"
+    )
     total = {"restored": {}, "cold": {}}
     for seed in args.seeds:
         for how in ("restored", "cold"):
             r = _run(seed, args.boats, args.gap, args.after, how == "restored")
-            print(f"  seed {seed} {how:>8}: {r['collisions']:4d} collisions, {r['lost']:2d} lost, "
-                  f"{r['plans_sent']:3d} link plans sent, {r['slots_dropped']:2d} slots dropped, first beacon "
-                  f"{r['first_beacon_s']} s, back to plan in {r['back_cycles']} cycles, "
-                  f"{r['advanced']} sub-waypoints advanced")
+            print(
+                f"  seed {seed} {how:>8}: {r['collisions']:4d} collisions, {r['lost']:2d} lost, "
+                f"{r['plans_sent']:3d} link plans sent, {r['slots_dropped']:2d} slots dropped, first beacon "
+                f"{r['first_beacon_s']} s, back to plan in {r['back_cycles']} cycles, "
+                f"{r['advanced']} sub-waypoints advanced"
+            )
             for key in ("collisions", "lost", "plans_sent", "slots_dropped", "advanced"):
                 total[how][key] = total[how].get(key, 0) + r[key]
     a, b = total["restored"], total["cold"]
     print(f"total restored: {a}")
     print(f"total cold:     {b}")
-    print(f"cold / restored: collisions {b['collisions']}/{a['collisions']}, lost {b['lost']}/{a['lost']}, "
-          f"missions advanced x{a['advanced'] / max(1, b['advanced']):.2f} when restored")
+    print(
+        f"cold / restored: collisions {b['collisions']}/{a['collisions']}, lost {b['lost']}/{a['lost']}, "
+        f"missions advanced x{a['advanced'] / max(1, b['advanced']):.2f} when restored"
+    )
 
 
 if __name__ == "__main__":

@@ -32,13 +32,15 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
+sys.path.insert(
+    0, str(Path(__file__).resolve().parents[1])
+)  # the repository, before benchmarks/gcs.py
 
-import numpy as np  # noqa: E402
+import numpy as np
+from fleet_load import EPOCH_S, PER_NETWORK, batch, rss_mb, start_gcs, stop
 
-from dialect.stream import Encoder  # noqa: E402
-from fleet_load import EPOCH_S, PER_NETWORK, batch, rss_mb, start_gcs, stop  # noqa: E402
-from gcs.vessel_id import vessel_id  # noqa: E402
+from dialect.stream import Encoder
+from gcs.vessel_id import vessel_id
 
 # A batch's last sample is at its planned send time: t_ms = EPOCH + cycle * batch_ms + phase(vessel),
 # so the subscriber knows it by its phase and its latency by the plan, with no table of sends.
@@ -106,15 +108,25 @@ def _slope(t_s: np.ndarray, mb: np.ndarray) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--vessels", type=int, default=1000, help="250 per MAVLink network (one UDP link each)")
+    ap.add_argument(
+        "--vessels", type=int, default=1000, help="250 per MAVLink network (one UDP link each)"
+    )
     ap.add_argument("--rate", type=float, default=5.0, help="samples per second per vessel")
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--warmup-minutes", type=float, default=5.0, help="left out of the slope")
-    ap.add_argument("--every-s", type=float, default=10.0, help="resident sizes sampled this often (s)")
-    ap.add_argument("--bound-mb", type=float, default=1.0, help="fail above this GCS slope, MB per 10 min")
-    ap.add_argument("--no-files", action="store_true", help="no tlog and no state DB (as issue 30 measured)")
-    ap.add_argument("--no-subscriber", action="store_true", help="nobody subscribes to the states (no latency)")
+    ap.add_argument(
+        "--every-s", type=float, default=10.0, help="resident sizes sampled this often (s)"
+    )
+    ap.add_argument(
+        "--bound-mb", type=float, default=1.0, help="fail above this GCS slope, MB per 10 min"
+    )
+    ap.add_argument(
+        "--no-files", action="store_true", help="no tlog and no state DB (as issue 30 measured)"
+    )
+    ap.add_argument(
+        "--no-subscriber", action="store_true", help="nobody subscribes to the states (no latency)"
+    )
     args = ap.parse_args()
     if not 1 <= args.vessels <= PER_NETWORK * 100:
         raise SystemExit(f"--vessels: 1 to {PER_NETWORK * 100}")
@@ -122,9 +134,13 @@ def main() -> None:
         raise SystemExit("--warmup-minutes: 0 up to --minutes")
     period_ms = int(round(1000 / args.rate))
     batch_ms = period_ms * args.batch
-    vessels = [divmod(i, PER_NETWORK) for i in range(args.vessels)]  # vessel i: system (i % 250) + 1 on network i // 250
+    vessels = [
+        divmod(i, PER_NETWORK) for i in range(args.vessels)
+    ]  # vessel i: system (i % 250) + 1 on network i // 250
     vids = [vessel_id(n, k + 1) for n, k in vessels]
-    phase_ms = [i * batch_ms // args.vessels for i in range(args.vessels)]  # slots spread over the cycle
+    phase_ms = [
+        i * batch_ms // args.vessels for i in range(args.vessels)
+    ]  # slots spread over the cycle
     encs = [Encoder(k + 1, 1) for _, k in vessels]
     noise = itertools.cycle(np.random.default_rng(0).normal(0, 0.5, (1 << 16, 2)).tolist())
     folder = Path(tempfile.mkdtemp(prefix="oceano-soak-"))
@@ -134,7 +150,9 @@ def main() -> None:
     sub_out, plan_file = folder / "subscriber.jsonl", folder / "plan.json"
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
-    samples: list[tuple] = []  # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB)
+    samples: list[
+        tuple
+    ] = []  # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB)
     lateness: dict[int, float] = {}  # minute -> p99 of the generator's sends behind plan (ms)
     behind: list[float] = []  # this minute's (s)
     sent = 0
@@ -142,10 +160,22 @@ def main() -> None:
     procs = [gcs]
     try:  # every process started is stopped, whatever happens
         start = time.time() + 3.0  # the subscriber's start-up fits in this
-        plan_file.write_text(json.dumps({"start_wall_s": start, "epoch_ms": int(EPOCH_S * 1000), "batch_ms": batch_ms,
-                                         "window_s": 60.0, "phase_ms": dict(zip(vids, phase_ms))}))
-        sub_cmd = [sys.executable, "-c", "import time; time.sleep(1e9)"] if args.no_subscriber else \
-            [sys.executable, "-c", SUBSCRIBER, str(zport), str(sub_out), str(plan_file)]
+        plan_file.write_text(
+            json.dumps(
+                {
+                    "start_wall_s": start,
+                    "epoch_ms": int(EPOCH_S * 1000),
+                    "batch_ms": batch_ms,
+                    "window_s": 60.0,
+                    "phase_ms": dict(zip(vids, phase_ms)),
+                }
+            )
+        )
+        sub_cmd = (
+            [sys.executable, "-c", "import time; time.sleep(1e9)"]
+            if args.no_subscriber
+            else [sys.executable, "-c", SUBSCRIBER, str(zport), str(sub_out), str(plan_file)]
+        )
         with open(folder / "subscriber.err", "w") as err:
             sub = subprocess.Popen(sub_cmd, stdout=subprocess.DEVNULL, stderr=err)
         procs.append(sub)
@@ -167,25 +197,46 @@ def main() -> None:
                 sent += args.batch
                 if now >= next_sample:
                     next_sample += args.every_s
-                    samples.append((now - start, rss_mb(gcs.pid), rss_mb(sub.pid), rss_mb(os.getpid()),
-                                    _file_mb(db), _file_mb(wal), _file_mb(tlog)))
+                    samples.append(
+                        (
+                            now - start,
+                            rss_mb(gcs.pid),
+                            rss_mb(sub.pid),
+                            rss_mb(os.getpid()),
+                            _file_mb(db),
+                            _file_mb(wal),
+                            _file_mb(tlog),
+                        )
+                    )
                     for name, p in (("GCS", gcs), ("subscriber", sub)):
                         if p.poll() is not None:
-                            err = (folder / "subscriber.err").read_text()[-2000:] if p is sub else ""
-                            raise SystemExit(f"the {name} ended during the run (exit {p.returncode}) {err}")
+                            err = (
+                                (folder / "subscriber.err").read_text()[-2000:] if p is sub else ""
+                            )
+                            raise SystemExit(
+                                f"the {name} ended during the run (exit {p.returncode}) {err}"
+                            )
             cycle += 1
         time.sleep(2.0)  # the last states reach the subscriber
     finally:
         stop(*reversed(procs))
         sock.close()
-        rows = [json.loads(line) for line in sub_out.read_text().splitlines()] if sub_out.exists() else []
+        rows = (
+            [json.loads(line) for line in sub_out.read_text().splitlines()]
+            if sub_out.exists()
+            else []
+        )
         shutil.rmtree(folder)
     _report(args, np.array(samples), rows, lateness, sent)
     gcs_slope = _slope(*_after_warmup(np.array(samples), args.warmup_minutes, 1))[0]
     if not gcs_slope <= args.bound_mb:
-        print(f"FAIL: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min (bound {args.bound_mb:g})")
+        print(
+            f"FAIL: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min (bound {args.bound_mb:g})"
+        )
         sys.exit(1)
-    print(f"ok: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min after the warm-up (bound {args.bound_mb:g})")
+    print(
+        f"ok: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min after the warm-up (bound {args.bound_mb:g})"
+    )
 
 
 def _after_warmup(s: np.ndarray, warmup_min: float, col: int) -> tuple[np.ndarray, np.ndarray]:
@@ -194,10 +245,12 @@ def _after_warmup(s: np.ndarray, warmup_min: float, col: int) -> tuple[np.ndarra
 
 
 def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], sent: int) -> None:
-    print(f"load: {args.vessels} vessels x {args.rate:g} Hz in batches of {args.batch} over UDP for "
-          f"{args.minutes:g} min ({'no tlog, no state DB' if args.no_files else 'tlog and state DB on'}); "
-          f"warm-up {args.warmup_minutes:g} min; samples sent {sent}, states received "
-          f"{sum(r['states'] for r in rows)}")
+    print(
+        f"load: {args.vessels} vessels x {args.rate:g} Hz in batches of {args.batch} over UDP for "
+        f"{args.minutes:g} min ({'no tlog, no state DB' if args.no_files else 'tlog and state DB on'}); "
+        f"warm-up {args.warmup_minutes:g} min; samples sent {sent}, states received "
+        f"{sum(r['states'] for r in rows)}"
+    )
     print("minute | GCS MB | subscriber MB | generator MB | state DB MB | WAL MB | tlog MB")
     for m in range(int(s[:, 0].max() // 60) + 1):
         at = s[(s[:, 0] >= m * 60) & (s[:, 0] < (m + 1) * 60)]
@@ -205,21 +258,33 @@ def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], s
             print(f"{m:6d} | " + " | ".join(f"{v:.1f}" for v in at[-1, 1:]))
     for name, col in (("GCS", 1), ("subscriber", 2), ("generator", 3)):
         slope, spread = _slope(*_after_warmup(s, args.warmup_minutes, col))
-        print(f"resident size of the {name}: {s[0, col]:.1f} MB at the start, {s[-1, col]:.1f} MB at the end; "
-              f"after the warm-up {slope:+.2f} MB per 10 min (residuals' spread {spread:.2f} MB)")
+        print(
+            f"resident size of the {name}: {s[0, col]:.1f} MB at the start, {s[-1, col]:.1f} MB at the end; "
+            f"after the warm-up {slope:+.2f} MB per 10 min (residuals' spread {spread:.2f} MB)"
+        )
     span_min = (s[-1, 0] - s[0, 0]) / 60
     for name, col in (("state DB", 4), ("WAL", 5), ("tlog", 6)):
-        print(f"{name}: {s[0, col]:.2f} -> {s[-1, col]:.2f} MB ({(s[-1, col] - s[0, col]) / max(span_min, 1e-9):.2f} MB/min)")
-    full = [r for r in rows if r.get("n") and (r["window"] + 1) * 60 <= args.minutes * 60]  # not the drain's
+        print(
+            f"{name}: {s[0, col]:.2f} -> {s[-1, col]:.2f} MB ({(s[-1, col] - s[0, col]) / max(span_min, 1e-9):.2f} MB/min)"
+        )
+    full = [
+        r for r in rows if r.get("n") and (r["window"] + 1) * 60 <= args.minutes * 60
+    ]  # not the drain's
     if len(full) >= 2:
         first, last = full[0], full[-1]
-        print(f"latency planned send -> subscriber, p99: first minute {first['p99_ms']:.1f} ms (n={first['n']}), "
-              f"last full minute {last['p99_ms']:.1f} ms (n={last['n']}); in the GCS (-> put) "
-              f"{first['gcs_p99_ms']:.1f} / {last['gcs_p99_ms']:.1f} ms")
-        print("per minute (p50 / p99 ms):  " + "  ".join(f"{r['window']}: {r['p50_ms']:.1f} / {r['p99_ms']:.1f}"
-                                                      for r in full))
-    print("the generator's sends behind plan, p99 per minute (ms; the latency includes it):  "
-          + "  ".join(f"{m}: {v:.1f}" for m, v in lateness.items()))
+        print(
+            f"latency planned send -> subscriber, p99: first minute {first['p99_ms']:.1f} ms (n={first['n']}), "
+            f"last full minute {last['p99_ms']:.1f} ms (n={last['n']}); in the GCS (-> put) "
+            f"{first['gcs_p99_ms']:.1f} / {last['gcs_p99_ms']:.1f} ms"
+        )
+        print(
+            "per minute (p50 / p99 ms):  "
+            + "  ".join(f"{r['window']}: {r['p50_ms']:.1f} / {r['p99_ms']:.1f}" for r in full)
+        )
+    print(
+        "the generator's sends behind plan, p99 per minute (ms; the latency includes it):  "
+        + "  ".join(f"{m}: {v:.1f}" for m, v in lateness.items())
+    )
 
 
 if __name__ == "__main__":

@@ -96,13 +96,20 @@ def realistic_samples(n: int = 200, rate_hz: float = 5.0, seed: int = 7) -> list
     ax_body = np.zeros(n)
     ay_body = speed * yaw_rate  # centripetal, to port when turning left
     noisy = (
-        x + rng.normal(0, 0.5, n), y + rng.normal(0, 0.5, n),
-        speed * np.cos(heading) + rng.normal(0, 0.05, n), speed * np.sin(heading) + rng.normal(0, 0.05, n),
-        ax_body + rng.normal(0, 0.05, n), ay_body + rng.normal(0, 0.05, n),
-        np.angle(np.exp(1j * (heading + rng.normal(0, 0.02, n)))), yaw_rate + rng.normal(0, 0.005, n),
+        x + rng.normal(0, 0.5, n),
+        y + rng.normal(0, 0.5, n),
+        speed * np.cos(heading) + rng.normal(0, 0.05, n),
+        speed * np.sin(heading) + rng.normal(0, 0.05, n),
+        ax_body + rng.normal(0, 0.05, n),
+        ay_body + rng.normal(0, 0.05, n),
+        np.angle(np.exp(1j * (heading + rng.normal(0, 0.02, n)))),
+        yaw_rate + rng.normal(0, 0.005, n),
     )
     times = np.round(1_000_000 + t * 1000 + rng.integers(-3, 4, n)).astype(int)
-    return [VesselSample.from_values(int(times[k]), [float(v[k]) for v in noisy], Valid.ALL) for k in range(n)]
+    return [
+        VesselSample.from_values(int(times[k]), [float(v[k]) for v in noisy], Valid.ALL)
+        for k in range(n)
+    ]
 
 
 def _standard_frames(enc: Encoder, s: VesselSample) -> list[bytes]:
@@ -110,13 +117,32 @@ def _standard_frames(enc: Encoder, s: VesselSample) -> list[bytes]:
     lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
     compass = compass_rad(s.heading_rad)  # NED yaw, clockwise from north
     gpi = mav.MAVLink_global_position_int_message(
-        s.time_boot_ms, deg_to_e7(lat), deg_to_e7(lon), 43_000, 150, round(s.vy_mps * 100),
-        round(s.vx_mps * 100), 2, compass_cdeg(s.heading_rad))
-    att = mav.MAVLink_attitude_message(s.time_boot_ms, 0.021, -0.013, compass - math.pi, 0.004, -0.002,
-                                      -s.yaw_rate_radps)
+        s.time_boot_ms,
+        deg_to_e7(lat),
+        deg_to_e7(lon),
+        43_000,
+        150,
+        round(s.vy_mps * 100),
+        round(s.vx_mps * 100),
+        2,
+        compass_cdeg(s.heading_rad),
+    )
+    att = mav.MAVLink_attitude_message(
+        s.time_boot_ms, 0.021, -0.013, compass - math.pi, 0.004, -0.002, -s.yaw_rate_radps
+    )
     imu = mav.MAVLink_scaled_imu_message(
-        s.time_boot_ms, round(s.ax_body_mps2 / G_MPS2 * 1000), round(-s.ay_body_mps2 / G_MPS2 * 1000), -1003,
-        3, -1, round(-s.yaw_rate_radps * 1000), 212, -37, 418, 1850)
+        s.time_boot_ms,
+        round(s.ax_body_mps2 / G_MPS2 * 1000),
+        round(-s.ay_body_mps2 / G_MPS2 * 1000),
+        -1003,
+        3,
+        -1,
+        round(-s.yaw_rate_radps * 1000),
+        212,
+        -37,
+        418,
+        1850,
+    )
     return [enc.encode(m) for m in (gpi, att, imu)]
 
 
@@ -125,28 +151,70 @@ def _high_latency2_frame(enc: Encoder, s: VesselSample) -> bytes:
     lon = _LON0_DEG + s.x_m / (_M_PER_DEG_LAT * math.cos(math.radians(_LAT0_DEG)))
     compass_deg = math.degrees(compass_rad(s.heading_rad))
     msg = mav.MAVLink_high_latency2_message(
-        s.time_boot_ms, mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 10, deg_to_e7(lat),
-        deg_to_e7(lon), 43, 0, int(compass_deg / 2) % 180, int(compass_deg / 2) % 180, 12, 40, 0, 0,
-        round(math.hypot(s.vx_mps, s.vy_mps) * 5), 3, 12, 8, 12, 9, 0, 78, 4, 0, 0, 0, 0)
+        s.time_boot_ms,
+        mav.MAV_TYPE_SURFACE_BOAT,
+        mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        10,
+        deg_to_e7(lat),
+        deg_to_e7(lon),
+        43,
+        0,
+        int(compass_deg / 2) % 180,
+        int(compass_deg / 2) % 180,
+        12,
+        40,
+        0,
+        0,
+        round(math.hypot(s.vx_mps, s.vy_mps) * 5),
+        3,
+        12,
+        8,
+        12,
+        9,
+        0,
+        78,
+        4,
+        0,
+        0,
+        0,
+        0,
+    )
     return enc.encode(msg)
 
 
 def _heartbeat_bytes(enc: Encoder) -> int:
-    hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                       mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_SAFETY_ARMED,
-                                       10, mav.MAV_STATE_ACTIVE, 3)
+    hb = mav.MAVLink_heartbeat_message(
+        mav.MAV_TYPE_SURFACE_BOAT,
+        mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_SAFETY_ARMED,
+        10,
+        mav.MAV_STATE_ACTIVE,
+        3,
+    )
     return len(enc.encode(hb))
 
 
 #: ArduPilot's typical stream rates (SRx_ defaults as MAVProxy asks for them), Hz.
-ARDUPILOT_STREAM_HZ = (("GLOBAL_POSITION_INT", 4.0), ("ATTITUDE", 4.0), ("VFR_HUD", 4.0), ("GPS_RAW_INT", 2.0),
-                       ("SYS_STATUS", 1.0), ("MISSION_CURRENT", 1.0))
+ARDUPILOT_STREAM_HZ = (
+    ("GLOBAL_POSITION_INT", 4.0),
+    ("ATTITUDE", 4.0),
+    ("VFR_HUD", 4.0),
+    ("GPS_RAW_INT", 2.0),
+    ("SYS_STATUS", 1.0),
+    ("MISSION_CURRENT", 1.0),
+)
 #: What the GCS sets with SET_MESSAGE_INTERVAL on a standard boat (:mod:`gcs.standard`), Hz; 0 = off.
 #: Fusion needs position, velocity and heading (GLOBAL_POSITION_INT, ATTITUDE); progress needs
 #: MISSION_CURRENT; GPS_RAW_INT (the receiver's own fix, for fix quality and a raw-GNSS check) and
 #: the rest are what a console shows and can come slowly.
-REDUCED_STREAM_HZ = (("GLOBAL_POSITION_INT", 2.0), ("ATTITUDE", 2.0), ("VFR_HUD", 0.0), ("GPS_RAW_INT", 0.5),
-                     ("SYS_STATUS", 0.2), ("MISSION_CURRENT", 1.0))
+REDUCED_STREAM_HZ = (
+    ("GLOBAL_POSITION_INT", 2.0),
+    ("ATTITUDE", 2.0),
+    ("VFR_HUD", 0.0),
+    ("GPS_RAW_INT", 0.5),
+    ("SYS_STATUS", 0.2),
+    ("MISSION_CURRENT", 1.0),
+)
 
 
 def _stream_frame(enc: Encoder, name: str, s: VesselSample) -> bytes:
@@ -161,19 +229,37 @@ def _stream_frame(enc: Encoder, name: str, s: VesselSample) -> bytes:
     if name == "VFR_HUD":
         msg = mav.MAVLink_vfr_hud_message(speed, speed, cdeg // 100, 40, 0.0, 0.0)
     elif name == "GPS_RAW_INT":
-        msg = mav.MAVLink_gps_raw_int_message(s.time_boot_ms * 1000, 3, deg_to_e7(lat), deg_to_e7(lon), 43_000,
-                                              80, 120, round(speed * 100), cdeg, 12)
+        msg = mav.MAVLink_gps_raw_int_message(
+            s.time_boot_ms * 1000,
+            3,
+            deg_to_e7(lat),
+            deg_to_e7(lon),
+            43_000,
+            80,
+            120,
+            round(speed * 100),
+            cdeg,
+            12,
+        )
     elif name == "SYS_STATUS":
-        msg = mav.MAVLink_sys_status_message(0x3F, 0x3F, 0x3F, 100, 12600, 150, 95, 0, 0, 0, 0, 0, 0)
+        msg = mav.MAVLink_sys_status_message(
+            0x3F, 0x3F, 0x3F, 100, 12600, 150, 95, 0, 0, 0, 0, 0, 0
+        )
     elif name == "MISSION_CURRENT":
         msg = mav.MAVLink_mission_current_message(3, 8, mav.MISSION_STATE_ACTIVE, 1)
     else:
-        raise DialectRangeError("stream", name, "one of " + ", ".join(n for n, _ in ARDUPILOT_STREAM_HZ))
+        raise DialectRangeError(
+            "stream", name, "one of " + ", ".join(n for n, _ in ARDUPILOT_STREAM_HZ)
+        )
     return enc.encode(msg)
 
 
-def standard_boat(params: LinkParams = LinkParams(), rates_hz: Sequence[tuple[str, float]] = REDUCED_STREAM_HZ, name: str = "standard_boat",
-                  samples: list[VesselSample] | None = None) -> EncodingBudget:
+def standard_boat(
+    params: LinkParams = LinkParams(),
+    rates_hz: Sequence[tuple[str, float]] = REDUCED_STREAM_HZ,
+    name: str = "standard_boat",
+    samples: list[VesselSample] | None = None,
+) -> EncodingBudget:
     """What a stock autopilot costs on the channel with its streams at ``rates_hz``.
 
     Parameters
@@ -204,17 +290,27 @@ def standard_boat(params: LinkParams = LinkParams(), rates_hz: Sequence[tuple[st
     pos_hz = rates.get("GLOBAL_POSITION_INT", 0.0)
     usable = (1.0 - params.uplink_reserve) * params.bytes_per_s
     shown = ", ".join(f"{k} {v:g}" for k, v in rates.items() if v)
-    return EncodingBudget(name, f"stock autopilot streams (Hz): {shown}", per_s / pos_hz if pos_hz else math.inf,
-                          per_s, per_s / params.bytes_per_s, int(usable // per_s))
+    return EncodingBudget(
+        name,
+        f"stock autopilot streams (Hz): {shown}",
+        per_s / pos_hz if pos_hz else math.inf,
+        per_s,
+        per_s / params.bytes_per_s,
+        int(usable // per_s),
+    )
 
 
 def standard_boats(params: LinkParams = LinkParams()) -> list[EncodingBudget]:
     """The two rows of a standard boat: ArduPilot's typical rates and the GCS's reduced ones."""
-    return [standard_boat(params, ARDUPILOT_STREAM_HZ, "ardupilot_default"),
-            standard_boat(params, REDUCED_STREAM_HZ, "standard_boat")]
+    return [
+        standard_boat(params, ARDUPILOT_STREAM_HZ, "ardupilot_default"),
+        standard_boat(params, REDUCED_STREAM_HZ, "standard_boat"),
+    ]
 
 
-def measure(params: LinkParams = LinkParams(), samples: list[VesselSample] | None = None) -> list[EncodingBudget]:
+def measure(
+    params: LinkParams = LinkParams(), samples: list[VesselSample] | None = None
+) -> list[EncodingBudget]:
     """Budget of every encoding, from frames packed from ``samples`` (default: a realistic run)."""
     if samples is None:
         samples = realistic_samples(rate_hz=params.rate_hz)
@@ -227,9 +323,10 @@ def measure(params: LinkParams = LinkParams(), samples: list[VesselSample] | Non
         "high_latency2": sum(len(_high_latency2_frame(enc, s)) for s in samples) / len(samples),
         "oceano_sample": sum(len(enc.encode(s)) for s in samples) / len(samples),
         "oceano_batch": sum(
-            len(enc.encode(SampleBatch(tuple(samples[i:i + params.batch_len]))))
+            len(enc.encode(SampleBatch(tuple(samples[i : i + params.batch_len]))))
             for i in range(0, n, params.batch_len)
-        ) / n,
+        )
+        / n,
     }
     descriptions = {
         "standard": "GLOBAL_POSITION_INT + ATTITUDE + SCALED_IMU",
@@ -241,10 +338,17 @@ def measure(params: LinkParams = LinkParams(), samples: list[VesselSample] | Non
     out = []
     for name, bps in per_sample.items():
         per_boat = params.rate_hz * bps + hb_per_s
-        out.append(EncodingBudget(
-            name, descriptions[name], bps, per_boat, per_boat / params.bytes_per_s, int(usable // per_boat),
-            HIGH_LATENCY2_MISSING if name == "high_latency2" else (),
-        ))
+        out.append(
+            EncodingBudget(
+                name,
+                descriptions[name],
+                bps,
+                per_boat,
+                per_boat / params.bytes_per_s,
+                int(usable // per_boat),
+                HIGH_LATENCY2_MISSING if name == "high_latency2" else (),
+            )
+        )
     return out
 
 
@@ -252,34 +356,47 @@ def to_json(params: LinkParams, budgets: list[EncodingBudget]) -> dict[str, Any]
     """One JSON-ready object: the link parameters and, per encoding, its figures."""
     return {
         "link": {
-            "baud": params.baud, "bytes_per_s": params.bytes_per_s, "rate_hz": params.rate_hz,
-            "batch_len": params.batch_len, "uplink_reserve": params.uplink_reserve,
-            "heartbeat_hz": params.heartbeat_hz, "signed": params.signed,
+            "baud": params.baud,
+            "bytes_per_s": params.bytes_per_s,
+            "rate_hz": params.rate_hz,
+            "batch_len": params.batch_len,
+            "uplink_reserve": params.uplink_reserve,
+            "heartbeat_hz": params.heartbeat_hz,
+            "signed": params.signed,
         },
         "encodings": {
             b.name: {
-                "description": b.description, "bytes_per_sample": round(b.bytes_per_sample, 2),
-                "bytes_per_boat_s": round(b.bytes_per_boat_s, 2), "airtime_share": round(b.airtime_share, 4),
-                "max_boats": b.max_boats, "missing": list(b.missing),
+                "description": b.description,
+                "bytes_per_sample": round(b.bytes_per_sample, 2),
+                "bytes_per_boat_s": round(b.bytes_per_boat_s, 2),
+                "airtime_share": round(b.airtime_share, 4),
+                "max_boats": b.max_boats,
+                "missing": list(b.missing),
             }
             for b in budgets
         },
     }
 
 
-def format_table(params: LinkParams, budgets: list[EncodingBudget], ratio_to: str | None = None) -> str:
+def format_table(
+    params: LinkParams, budgets: list[EncodingBudget], ratio_to: str | None = None
+) -> str:
     """A plain-text table; with ``ratio_to``, a column of bytes per sample relative to it."""
     ref = next((b for b in budgets if b.name == ratio_to), None)
-    head = (f"link {params.baud} baud 8N1 = {params.bytes_per_s:.0f} B/s, {params.rate_hz:g} Hz per boat, "
-            f"1 Hz HEARTBEAT, {params.uplink_reserve:.0%} uplink reserve, "
-            f"{'signed' if params.signed else 'unsigned'}")
+    head = (
+        f"link {params.baud} baud 8N1 = {params.bytes_per_s:.0f} B/s, {params.rate_hz:g} Hz per boat, "
+        f"1 Hz HEARTBEAT, {params.uplink_reserve:.0%} uplink reserve, "
+        f"{'signed' if params.signed else 'unsigned'}"
+    )
     cols = f"{'encoding':<17} {'B/sample':>9} {'B/s/boat':>9} {'airtime':>8} {'max boats':>9}"
     if ref:
         cols += f" {'vs ' + ref.name:>14}"
     lines = [head, cols, "-" * len(cols)]
     for b in budgets:
-        line = (f"{b.name:<17} {b.bytes_per_sample:>9.2f} {b.bytes_per_boat_s:>9.1f} {b.airtime_share:>8.1%} "
-                f"{b.max_boats:>9d}")
+        line = (
+            f"{b.name:<17} {b.bytes_per_sample:>9.2f} {b.bytes_per_boat_s:>9.1f} {b.airtime_share:>8.1%} "
+            f"{b.max_boats:>9d}"
+        )
         if ref:
             line += f" {b.bytes_per_sample / ref.bytes_per_sample:>14.3f}"
         lines.append(line)

@@ -81,7 +81,9 @@ def _quantize_int(name: str, value: float, step: float, lo: int, hi: int) -> int
         raise DialectRangeError(name, value, "a finite number")
     q = math.floor(value / step + 0.5)
     if not lo <= q <= hi:
-        raise DialectRangeError(name, value, f"[{lo * step:.6g}, {hi * step:.6g}] in steps of {step:.6g}")
+        raise DialectRangeError(
+            name, value, f"[{lo * step:.6g}, {hi * step:.6g}] in steps of {step:.6g}"
+        )
     return q
 
 
@@ -119,10 +121,14 @@ class VesselSample:
     valid: int = Valid.NONE
 
     @classmethod
-    def from_readings(cls, time_boot_ms: int, values: Sequence[float], valid: int = Valid.ALL) -> VesselSample:
+    def from_readings(
+        cls, time_boot_ms: int, values: Sequence[float], valid: int = Valid.ALL
+    ) -> VesselSample:
         """Sample from eight readings in :data:`codec.FIELD_NAMES` order; NaN/inf clear their bit."""
         if len(values) != len(codec.SAMPLE_FIELDS):
-            raise DialectRangeError("values", len(values), f"exactly {len(codec.SAMPLE_FIELDS)} readings")
+            raise DialectRangeError(
+                "values", len(values), f"exactly {len(codec.SAMPLE_FIELDS)} readings"
+            )
         bits = int(valid)
         for i, v in enumerate(values):
             if not math.isfinite(v):
@@ -143,8 +149,16 @@ class VesselSample:
     @property
     def values(self) -> tuple[float, ...]:
         """The eight measurements in wire order (NaN where invalid after decoding)."""
-        return (self.x_m, self.y_m, self.vx_mps, self.vy_mps, self.ax_body_mps2, self.ay_body_mps2,
-                self.heading_rad, self.yaw_rate_radps)
+        return (
+            self.x_m,
+            self.y_m,
+            self.vx_mps,
+            self.vy_mps,
+            self.ax_body_mps2,
+            self.ay_body_mps2,
+            self.heading_rad,
+            self.yaw_rate_radps,
+        )
 
     def counts(self) -> tuple[int, ...]:
         """Fixed-point counts; raises :class:`DialectRangeError` for a bad valid value."""
@@ -152,7 +166,9 @@ class VesselSample:
         return codec.quantize_sample(self.values, int(self.valid))
 
     def to_mavlink(self) -> mav.MAVLink_oceano_sample_message:
-        return mav.MAVLink_oceano_sample_message(self.time_boot_ms, codec.pack_state(self.counts(), int(self.valid)))
+        return mav.MAVLink_oceano_sample_message(
+            self.time_boot_ms, codec.pack_state(self.counts(), int(self.valid))
+        )
 
     @classmethod
     def from_counts(cls, time_boot_ms: int, counts: tuple[int, ...], valid: int) -> VesselSample:
@@ -175,7 +191,9 @@ class SampleBatch:
         if not 1 <= n <= 255:
             raise DialectRangeError("samples", n, "1 to 255 samples per batch")
         counts = [s.counts() for s in self.samples]
-        data = codec.pack_batch([s.time_boot_ms for s in self.samples], counts, [int(s.valid) for s in self.samples])
+        data = codec.pack_batch(
+            [s.time_boot_ms for s in self.samples], counts, [int(s.valid) for s in self.samples]
+        )
         return mav.MAVLink_oceano_sample_batch_message(
             self.samples[0].time_boot_ms, n, data.ljust(codec.BATCH_DATA_BYTES, b"\0")
         )
@@ -183,7 +201,9 @@ class SampleBatch:
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_sample_batch_message) -> SampleBatch:
         times, counts, valids = codec.unpack_batch(msg.time_boot_ms, msg.count, bytes(msg.data))
-        return cls(tuple(VesselSample.from_counts(t, c, v) for t, c, v in zip(times, counts, valids)))
+        return cls(
+            tuple(VesselSample.from_counts(t, c, v) for t, c, v in zip(times, counts, valids))
+        )
 
 
 def split_batches(samples: Sequence[VesselSample], batch_len: int) -> list[SampleBatch]:
@@ -194,7 +214,7 @@ def split_batches(samples: Sequence[VesselSample], batch_len: int) -> list[Sampl
     while i < len(samples):
         n = min(batch_len, len(samples) - i)
         while True:
-            batch = SampleBatch(tuple(samples[i:i + n]))
+            batch = SampleBatch(tuple(samples[i : i + n]))
             try:
                 batch.to_mavlink()
             except BatchOverflowError:
@@ -230,28 +250,48 @@ class Telemetry:
             _check_int("time_boot_ms", s.time_boot_ms, 0, codec.UINT32_MAX)
             _check_int("valid", int(s.valid), 0, codec.ALL_VALID)
         counts = [tc.quantize(s.values, int(s.valid), mults) for s in self.samples]
-        data = tc.pack(self.status, [s.time_boot_ms for s in self.samples], counts,
-                       [int(s.valid) for s in self.samples], mults, self.coarse)
-        return mav.MAVLink_oceano_telemetry_message(self.samples[0].time_boot_ms,
-                                                   data.ljust(tc.TELEMETRY_DATA_BYTES, b"\0"))
+        data = tc.pack(
+            self.status,
+            [s.time_boot_ms for s in self.samples],
+            counts,
+            [int(s.valid) for s in self.samples],
+            mults,
+            self.coarse,
+        )
+        return mav.MAVLink_oceano_telemetry_message(
+            self.samples[0].time_boot_ms, data.ljust(tc.TELEMETRY_DATA_BYTES, b"\0")
+        )
 
     @classmethod
-    def from_mavlink(cls, msg: mav.MAVLink_oceano_telemetry_message,
-                     steps: Sequence[int] = tc.FULL_STEPS) -> Telemetry:
+    def from_mavlink(
+        cls, msg: mav.MAVLink_oceano_telemetry_message, steps: Sequence[int] = tc.FULL_STEPS
+    ) -> Telemetry:
         """Decode with the step multiples the vessel's link plan gave it (``steps``)."""
         status, coarse, times, counts, valids = tc.unpack(msg.time_boot_ms, bytes(msg.data), steps)
         mults = tuple(steps) if coarse else tc.FULL_STEPS
-        samples = tuple(VesselSample.from_values(t, tc.dequantize(c, v, mults), v) for t, c, v in zip(times, counts, valids))
+        samples = tuple(
+            VesselSample.from_values(t, tc.dequantize(c, v, mults), v)
+            for t, c, v in zip(times, counts, valids)
+        )
         return cls(samples, status, mults, coarse)
 
-    def path_ack(self, target_system: int = GCS_SYSTEM_ID, target_component: int = GCS_COMPONENT_ID
-                 ) -> PathAck | None:
+    def path_ack(
+        self, target_system: int = GCS_SYSTEM_ID, target_component: int = GCS_COMPONENT_ID
+    ) -> PathAck | None:
         """The progress report the status holds (None when the vessel holds no path)."""
         if self.status.path is None:
             return None
         path_id, end, current, last = self.status.path
-        return PathAck(path_id, current, end, current, Result.ACCEPTED, WINDOW_LAST if last else 0,
-                       target_system, target_component)
+        return PathAck(
+            path_id,
+            current,
+            end,
+            current,
+            Result.ACCEPTED,
+            WINDOW_LAST if last else 0,
+            target_system,
+            target_component,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -275,8 +315,13 @@ class Origin:
 
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_origin_message) -> Origin:
-        return cls(e7_to_deg(msg.latitude), e7_to_deg(msg.longitude), msg.altitude * 1e-3, msg.target_system,
-                   msg.target_component)
+        return cls(
+            e7_to_deg(msg.latitude),
+            e7_to_deg(msg.longitude),
+            msg.altitude * 1e-3,
+            msg.target_system,
+            msg.target_component,
+        )
 
 
 @dataclass(frozen=True)
@@ -314,7 +359,9 @@ class PathWindow:
     def to_mavlink(self) -> mav.MAVLink_oceano_path_window_message:
         pts = np.asarray(self.points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3:
-            raise DialectRangeError("points", pts.shape, "an array of shape (n, 3): x m, y m, speed m/s")
+            raise DialectRangeError(
+                "points", pts.shape, "an array of shape (n, 3): x m, y m, speed m/s"
+            )
         x0, y0, packed = codec.pack_window_points(pts[:, 0], pts[:, 1], pts[:, 2])
         return mav.MAVLink_oceano_path_window_message(
             _check_int("target_system", self.target_system, 1, 255),
@@ -322,13 +369,18 @@ class PathWindow:
             _check_int("path_id", self.path_id, 1, 65535),
             _check_int("first_index", self.first_index, 0, 65535 - len(pts)),
             _check_int("flags", self.flags, 0, WINDOW_LAST | WINDOW_NEW_PATH),
-            x0, y0, len(pts), packed.ljust(codec.WINDOW_MAX_POINTS * codec.WINDOW_POINT_BYTES, b"\0"),
+            x0,
+            y0,
+            len(pts),
+            packed.ljust(codec.WINDOW_MAX_POINTS * codec.WINDOW_POINT_BYTES, b"\0"),
         )
 
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_path_window_message) -> PathWindow:
         pts = codec.unpack_window_points(msg.x, msg.y, msg.count, bytes(msg.points))
-        return cls(msg.target_system, msg.path_id, msg.first_index, pts, msg.flags, msg.target_component)
+        return cls(
+            msg.target_system, msg.path_id, msg.first_index, pts, msg.flags, msg.target_component
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -362,8 +414,16 @@ class PathAck:
             result = Result(msg.result)
         except ValueError:
             raise DialectDecodeError("OCEANO_PATH_ACK", f"unknown result {msg.result}") from None
-        return cls(msg.path_id, msg.held_first, msg.held_end, msg.current_index, result, msg.flags,
-                   msg.target_system, msg.target_component)
+        return cls(
+            msg.path_id,
+            msg.held_first,
+            msg.held_end,
+            msg.current_index,
+            result,
+            msg.flags,
+            msg.target_system,
+            msg.target_component,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -395,9 +455,17 @@ class Guidance:
         except ValueError:
             raise DialectDecodeError("OCEANO_GUIDANCE", f"unknown mode {msg.mode}") from None
         if msg.heading >= codec.HEADING_COUNTS:
-            raise DialectDecodeError("OCEANO_GUIDANCE", f"heading {msg.heading} cdeg outside [0, 36000)")
-        return cls(msg.target_system, mode, msg.speed * 0.01, codec.SAMPLE_FIELDS[6].dequantize(msg.heading),
-                   msg.valid_ms * 1e-3, msg.target_component)
+            raise DialectDecodeError(
+                "OCEANO_GUIDANCE", f"heading {msg.heading} cdeg outside [0, 36000)"
+            )
+        return cls(
+            msg.target_system,
+            mode,
+            msg.speed * 0.01,
+            codec.SAMPLE_FIELDS[6].dequantize(msg.heading),
+            msg.valid_ms * 1e-3,
+            msg.target_component,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -430,24 +498,37 @@ class LinkPlan:
         if sysid == 0 or sysid not in self.slot_order:
             return None
         k = self.slot_order.index(sysid)
-        return replace(self, target_system=sysid, slot_start_s=round(self.slot_start_s + k * self.slot_step_s, 3),
-                       slot_step_s=0.0, slot_order=())
+        return replace(
+            self,
+            target_system=sysid,
+            slot_start_s=round(self.slot_start_s + k * self.slot_step_s, 3),
+            slot_step_s=0.0,
+            slot_order=(),
+        )
 
     def to_mavlink(self) -> mav.MAVLink_oceano_link_plan_message:
         order = tuple(self.slot_order)
         if self.target_system == 0:
             if not any(order) or len(order) > 32 or self.slot_step_s < self.slot_len_s - 1e-9:
-                raise DialectRangeError("slot_order", order, "1-32 system ids of slots at least a slot apart "
-                                        "(a plan for several vessels)")
+                raise DialectRangeError(
+                    "slot_order",
+                    order,
+                    "1-32 system ids of slots at least a slot apart (a plan for several vessels)",
+                )
             last = max(k for k, s in enumerate(order) if s)
             end = self.slot_start_s + last * self.slot_step_s + self.slot_len_s
         else:
             if order:
-                raise DialectRangeError("slot_order", order, "empty for a vessel's own plan (target_system > 0)")
+                raise DialectRangeError(
+                    "slot_order", order, "empty for a vessel's own plan (target_system > 0)"
+                )
             end = self.slot_start_s + self.slot_len_s
         if end > self.cycle_s + 1e-9:
-            raise DialectRangeError("slot_start_s", self.slot_start_s,
-                                    f"slots that end within the cycle of {self.cycle_s} s")
+            raise DialectRangeError(
+                "slot_start_s",
+                self.slot_start_s,
+                f"slots that end within the cycle of {self.cycle_s} s",
+            )
         return mav.MAVLink_oceano_link_plan_message(
             _check_int("target_system", self.target_system, 0, 255),
             _check_int("target_component", self.target_component, 0, 255),
@@ -471,11 +552,25 @@ class LinkPlan:
             raise DialectDecodeError("OCEANO_LINK_PLAN", str(exc)) from None
         order = tuple(bytes(msg.slot_order).rstrip(b"\0")) if msg.target_system == 0 else ()
         if msg.target_system == 0 and (not order or msg.slot_step_ms < msg.slot_len_ms):
-            raise DialectDecodeError("OCEANO_LINK_PLAN", "a plan for several vessels (target_system 0) needs "
-                                     "a slot_order and a slot_step_ms of at least slot_len_ms")
-        return cls(msg.target_system, msg.plan_id, msg.sample_rate * 0.01, msg.batch_len, msg.cycle_ms * 1e-3,
-                   msg.slot_start_ms * 1e-3, msg.slot_len_ms * 1e-3, msg.std_interval_ms * 1e-3,
-                   msg.target_component, steps, msg.slot_step_ms * 1e-3 if order else 0.0, order)
+            raise DialectDecodeError(
+                "OCEANO_LINK_PLAN",
+                "a plan for several vessels (target_system 0) needs "
+                "a slot_order and a slot_step_ms of at least slot_len_ms",
+            )
+        return cls(
+            msg.target_system,
+            msg.plan_id,
+            msg.sample_rate * 0.01,
+            msg.batch_len,
+            msg.cycle_ms * 1e-3,
+            msg.slot_start_ms * 1e-3,
+            msg.slot_len_ms * 1e-3,
+            msg.std_interval_ms * 1e-3,
+            msg.target_component,
+            steps,
+            msg.slot_step_ms * 1e-3 if order else 0.0,
+            order,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -500,17 +595,29 @@ class JoinWindow:
         ids = bytes(_check_int(f"joined[{i}]", s, 1, 255) for i, s in enumerate(self.joined))
         gone = bytes(_check_int(f"released[{i}]", s, 1, 255) for i, s in enumerate(self.released))
         return mav.MAVLink_oceano_join_window_message(
-            0, 0, _check_int("plan_id", self.plan_id, 0, 65535), _quantize_int("start_s", self.start_s, 1e-3, 0, 65535),
-            _check_int("minislots", self.minislots, 0, 255), _quantize_int("minislot_s", self.minislot_s, 1e-3, 0, 255),
-            ids.ljust(32, b"\0"), gone.ljust(16, b"\0"))
+            0,
+            0,
+            _check_int("plan_id", self.plan_id, 0, 65535),
+            _quantize_int("start_s", self.start_s, 1e-3, 0, 65535),
+            _check_int("minislots", self.minislots, 0, 255),
+            _quantize_int("minislot_s", self.minislot_s, 1e-3, 0, 255),
+            ids.ljust(32, b"\0"),
+            gone.ljust(16, b"\0"),
+        )
 
     @classmethod
     def from_mavlink(cls, msg: mav.MAVLink_oceano_join_window_message) -> JoinWindow:
         def listed(raw: bytes) -> tuple[int, ...]:
-            return tuple(raw[:raw.index(0)] if 0 in raw else raw)
+            return tuple(raw[: raw.index(0)] if 0 in raw else raw)
 
-        return cls(msg.plan_id, msg.start_ms * 1e-3, msg.minislots, msg.minislot_ms * 1e-3, listed(bytes(msg.joined)),
-                   listed(bytes(msg.released)))
+        return cls(
+            msg.plan_id,
+            msg.start_ms * 1e-3,
+            msg.minislots,
+            msg.minislot_ms * 1e-3,
+            listed(bytes(msg.joined)),
+            listed(bytes(msg.released)),
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -557,7 +664,18 @@ _FROM_MAVLINK: dict[int, Callable[[Any], OceanoMessage]] = {
 OCEANO_MESSAGE_IDS = frozenset(_FROM_MAVLINK)
 """Message ids of the oceano dialect (everything else is ``common.xml``)."""
 
-OceanoMessage = VesselSample | SampleBatch | Telemetry | Origin | PathWindow | PathAck | Guidance | LinkPlan | JoinWindow | UplinkAck
+OceanoMessage = (
+    VesselSample
+    | SampleBatch
+    | Telemetry
+    | Origin
+    | PathWindow
+    | PathAck
+    | Guidance
+    | LinkPlan
+    | JoinWindow
+    | UplinkAck
+)
 
 
 def from_mavlink(msg: mav.MAVLink_message) -> OceanoMessage | None:

@@ -55,7 +55,10 @@ INCOMPAT_SIGNED = 0x01
 MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
 
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mav.mavlink_map.items()}
-_MAX_LEN: dict[int, int] = {msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()}
+#: Each message id's full payload length (bytes, before MAVLink 2's trailing-zero truncation).
+MAX_PAYLOAD_LEN: dict[int, int] = {
+    msgid: cls.unpacker.size for msgid, cls in mav.mavlink_map.items()
+}
 _HEADER_V2 = struct.Struct("<BBBBBBBHB")
 _UNBOUNDED = sys.maxsize  # a serial stream is bounded by its baud rate, not per read
 
@@ -339,12 +342,12 @@ class FrameParser:
             if crc_extra is None:
                 self._reject(BadKind.UNKNOWN_ID, f"message id {msgid}", events)
                 continue
-            if length > _MAX_LEN[msgid]:
+            if length > MAX_PAYLOAD_LEN[msgid]:
                 # Longer than the message can be: a false start marker (checked before the CRC,
                 # so a chance CRC match inside garbage cannot swallow the frames behind it).
                 self._reject(
                     BadKind.DECODE,
-                    f"message id {msgid}: {length} bytes > {_MAX_LEN[msgid]}",
+                    f"message id {msgid}: {length} bytes > {MAX_PAYLOAD_LEN[msgid]}",
                     events,
                 )
                 continue
@@ -450,7 +453,10 @@ class Encoder:
         """Bytes of a frame of message ``msgid`` at most (MAVLink 2 trims trailing zero bytes of
         the payload, so the frame may be shorter): a budget check that costs no encoding."""
         return (
-            HEADER_V2 + _MAX_LEN[msgid] + 2 + (SIGNATURE_LEN if self.signing_key is not None else 0)
+            HEADER_V2
+            + MAX_PAYLOAD_LEN[msgid]
+            + 2
+            + (SIGNATURE_LEN if self.signing_key is not None else 0)
         )
 
     def encode(self, message: Any, key: bytes | None = None) -> bytes:

@@ -17,11 +17,27 @@ from numba import types
 #: Columns of the input rows: :class:`gcs.fusion.FusedState` as floats.
 VID, T, X, Y, VX, VY, AX, AY, HDG, YAW, SX, SY, SHDG, MASKED = range(14)
 #: Columns of the output: metres, m/s and seconds to 1 mm (ms), radians to 1e-4, degrees to 1e-8.
-OUT = ("t_s", "x_m", "y_m", "vx_mps", "vy_mps", "speed_mps", "sigma_x_m", "sigma_y_m", "sigma_pos_m",
-       "heading_rad", "yaw_rate_radps", "sigma_heading_rad", "lat_deg", "lon_deg")
+OUT = (
+    "t_s",
+    "x_m",
+    "y_m",
+    "vx_mps",
+    "vy_mps",
+    "speed_mps",
+    "sigma_x_m",
+    "sigma_y_m",
+    "sigma_pos_m",
+    "heading_rad",
+    "yaw_rate_radps",
+    "sigma_heading_rad",
+    "lat_deg",
+    "lon_deg",
+)
 
 
-@numba.njit(types.float64[:, ::1](types.float64[:, ::1], types.float64[::1]), cache=True, nogil=True)
+@numba.njit(
+    types.float64[:, ::1](types.float64[:, ::1], types.float64[::1]), cache=True, nogil=True
+)
 def display_rows(states, geo):  # pragma: no cover - compiled
     """``states`` (n, 14) → (n, 14) in :data:`OUT` order; ``geo`` is
     ``(lat0_deg, lon0_deg, deg_lat_per_m, deg_lon_per_m, tan(lat0) / 2R, cos(lat0))``.

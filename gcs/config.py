@@ -159,8 +159,10 @@ class LinkConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
             elif key == "accept_unsigned" and value in ("0", "1"):
                 unsigned = value == "1"
             else:
-                raise ConfigError(f"link {text!r}: expected URL?network=N (N in 0..{MAX_NETWORK}) "
-                                  "and/or &accept_unsigned=0|1")
+                raise ConfigError(
+                    f"link {text!r}: expected URL?network=N (N in 0..{MAX_NETWORK}) "
+                    "and/or &accept_unsigned=0|1"
+                )
         try:
             parse_url(url)
         except LinkUrlError as exc:
@@ -232,7 +234,9 @@ class TlogConfig(_Table):
     With rotation ``path`` is the base name: files ``<stem>-<UTC start>.tlog`` and ``<path>.index``."""
 
     path: str
-    rotate_mb: Annotated[float, Meta(ge=0, le=1 << 20)] = 0.0  # megabytes (10^6 bytes) a file; 0: no limit
+    rotate_mb: Annotated[float, Meta(ge=0, le=1 << 20)] = (
+        0.0  # megabytes (10^6 bytes) a file; 0: no limit
+    )
     rotate_s: Annotated[float, Meta(ge=0)] = 0.0  # seconds of records a file; 0: no limit
 
     @property
@@ -247,7 +251,9 @@ class RadioConfig(_Table):
     rate_hz: Positive = _CORE.rate_hz
     cycle_s: Positive = _CORE.cycle_s
     uplink_reserve: Annotated[float, Meta(ge=0, lt=1)] = _CORE.uplink_reserve
-    guard_s: Annotated[float, Meta(ge=0, lt=1)] = _CORE.guard_s  # the radio's turnaround between slots
+    guard_s: Annotated[float, Meta(ge=0, lt=1)] = (
+        _CORE.guard_s
+    )  # the radio's turnaround between slots
 
 
 class RegistryConfig(_Table):
@@ -284,7 +290,9 @@ class SurveyConfig(_Table):
     listed has a position; ``policy`` ``auto`` gives a lost boat's lines to the others (``manual``:
     on ``oceano command survey action=reallocate``); coverage updated every ``update_period_s``."""
 
-    area: str | None = None  # a GeoJSON area file (relative to this file) or a bundled area (limfjord)
+    area: str | None = (
+        None  # a GeoJSON area file (relative to this file) or a bundled area (limfjord)
+    )
     vessels: tuple[int, ...] = ()
     id: str = "survey"
     swath_m: Annotated[float, Meta(ge=0.5, le=2000)] = 40.0
@@ -292,7 +300,9 @@ class SurveyConfig(_Table):
     line_heading_deg: Annotated[float, Meta(ge=-360, le=360)] | None = None
     policy: Literal["auto", "manual"] = "auto"
     update_period_s: Annotated[float, Meta(ge=0.1, le=600)] = 2.0
-    reallocate_after_s: Annotated[float, Meta(ge=0, le=3600)] = 10.0  # lost this long before its lines move
+    reallocate_after_s: Annotated[float, Meta(ge=0, le=3600)] = (
+        10.0  # lost this long before its lines move
+    )
 
 
 class PathsConfig(_Table):
@@ -310,9 +320,12 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     """The whole configuration. ``origin`` and ``links`` have defaults for a quick start."""
 
     fleet: str = _CORE.fleet
-    origin: OriginConfig = OriginConfig(lat_deg=_CORE.origin.lat_deg, lon_deg=_CORE.origin.lon_deg,
-                                        alt_m=_CORE.origin.alt_m)
-    links: tuple[LinkConfig, ...] = msgspec.field(default=(LinkConfig("udpin:0.0.0.0:14550"),), name="link")
+    origin: OriginConfig = OriginConfig(
+        lat_deg=_CORE.origin.lat_deg, lon_deg=_CORE.origin.lon_deg, alt_m=_CORE.origin.alt_m
+    )
+    links: tuple[LinkConfig, ...] = msgspec.field(
+        default=(LinkConfig("udpin:0.0.0.0:14550"),), name="link"
+    )
     zenoh: ZenohConfig = ZenohConfig()
     #: The vehicle proxy's endpoints: a URL, one table, or several (``[[mavlink_out]]``, e.g. one per network).
     mavlink_out: str | MavlinkOutConfig | tuple[MavlinkOutConfig, ...] | None = None
@@ -322,7 +335,9 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     #: With a state DB: start with an empty one when the file is empty or not ours (the old file
     #: is set aside); without it such a file is an error.
     fresh_state: bool = False
-    signing_key: str | None = None  # key file (oceano keys create): the GCS signs every uplink frame
+    signing_key: str | None = (
+        None  # key file (oceano keys create): the GCS signs every uplink frame
+    )
     #: A folder of per-boat keys, ``<vessel id>.key`` (the boats' layout): each boat's telemetry
     #: is verified with, and its uplink signed with, its own key (the fleet key for the others).
     signing_key_dir: str | None = None
@@ -353,22 +368,30 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
         """The tlog as a table (a bare path: no rotation), or None."""
         return TlogConfig(path=self.tlog) if isinstance(self.tlog, str) else self.tlog
 
-    @property
-    def mavlink_out_url(self) -> str | None:
-        """The first MAVLink-out endpoint's URL, or None."""
-        outs = self.mavlink_outs
-        return outs[0].url if outs else None
-
     def core(self, geofence: Any = None) -> CoreConfig:
         """The core's part of the tree (``geofence``: the loaded polygon, see :func:`load_geofence`)."""
         from dataclasses import replace
 
         r, p, a, lim = self.radio, self.planner, self.admission, self.limits
-        return replace(_CORE, fleet=self.fleet, origin=self.origin.geo, lost_after_s=self.registry.lost_after_s,
-                       baud=r.baud, rate_hz=r.rate_hz, cycle_s=r.cycle_s, uplink_reserve=r.uplink_reserve,
-                       guard_s=r.guard_s, spacing_m=p.spacing_m, window_points=p.window_points, roster=frozenset(a.roster),
-                       retention_s=a.retention_s, max_lead_s=a.max_lead_s, max_path_m=lim.max_path_m,
-                       max_points=lim.max_points, geofence=geofence)
+        return replace(
+            _CORE,
+            fleet=self.fleet,
+            origin=self.origin.geo,
+            lost_after_s=self.registry.lost_after_s,
+            baud=r.baud,
+            rate_hz=r.rate_hz,
+            cycle_s=r.cycle_s,
+            uplink_reserve=r.uplink_reserve,
+            guard_s=r.guard_s,
+            spacing_m=p.spacing_m,
+            window_points=p.window_points,
+            roster=frozenset(a.roster),
+            retention_s=a.retention_s,
+            max_lead_s=a.max_lead_s,
+            max_path_m=lim.max_path_m,
+            max_points=lim.max_points,
+            geofence=geofence,
+        )
 
 
 replace = msgspec.structs.replace  # the tree's own replace (flags on top of the file)
@@ -427,8 +450,16 @@ def _fault(value: Any, t: Any, path: tuple[str | int, ...] = ()) -> _Fault | Non
         if struct is not None:
             return _struct_fault(value, struct, path)
     if isinstance(value, list):
-        item = next((typing.get_args(m)[0] for m in members if typing.get_origin(m) is tuple
-                     and len(typing.get_args(m)) == 2 and typing.get_args(m)[1] is Ellipsis), None)
+        item = next(
+            (
+                typing.get_args(m)[0]
+                for m in members
+                if typing.get_origin(m) is tuple
+                and len(typing.get_args(m)) == 2
+                and typing.get_args(m)[1] is Ellipsis
+            ),
+            None,
+        )
         if item is not None:
             for i, v in enumerate(value):
                 if (f := _fault(v, item, (*path, i))) is not None:
@@ -441,8 +472,11 @@ def _fault(value: Any, t: Any, path: tuple[str | int, ...] = ()) -> _Fault | Non
 
 
 def _struct_fault(doc: dict, struct: type, path: tuple[str | int, ...]) -> _Fault | None:
-    fields = {f.encode_name: f for f in msgspec.structs.fields(struct) if not (struct is GcsConfig
-                                                                                and f.name == "source")}
+    fields = {
+        f.encode_name: f
+        for f in msgspec.structs.fields(struct)
+        if not (struct is GcsConfig and f.name == "source")
+    }
     for key in doc:
         if key not in fields:
             return _Fault(path, "unknown key", unknown=key, known=tuple(sorted(fields)))
@@ -464,8 +498,11 @@ def _config_error(doc: dict, source: str) -> ConfigError:
     f = _fault(doc, GcsConfig) or _Fault((), "not a configuration")
     where = _where(f.path)
     if f.unknown is not None:
-        return ConfigError(f"{source}: {where + ': ' if where else ''}unknown key {f.unknown!r}"
-                           + (f" (known: {', '.join(f.known)})" if f.known else ""), _where((*f.path, f.unknown)))
+        return ConfigError(
+            f"{source}: {where + ': ' if where else ''}unknown key {f.unknown!r}"
+            + (f" (known: {', '.join(f.known)})" if f.known else ""),
+            _where((*f.path, f.unknown)),
+        )
     shown = "" if f.value is ... or isinstance(f.value, dict) else f" = {f.value!r}"
     return ConfigError(f"{source}: {where}{shown}: {f.what[0].lower() + f.what[1:]}", where)
 
@@ -479,8 +516,12 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         raise _config_error(doc, source)
     missions = doc.get("mission")
     if isinstance(missions, list):  # `sysid = N` is the vessel id on network 0
-        doc["mission"] = [({k: v for k, v in m.items() if k != "sysid"} | {"vessel": m["sysid"]})
-                          if isinstance(m, dict) and "sysid" in m and "vessel" not in m else m for m in missions]
+        doc["mission"] = [
+            ({k: v for k, v in m.items() if k != "sysid"} | {"vessel": m["sysid"]})
+            if isinstance(m, dict) and "sysid" in m and "vessel" not in m
+            else m
+            for m in missions
+        ]
     try:
         cfg = msgspec.convert(doc, GcsConfig)
     except msgspec.ValidationError:
@@ -504,8 +545,10 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
         except BusKeyError as exc:
             raise ConfigError(f"{w}: mesh.{key} = {value!r}: {exc}", f"mesh.{key}") from None
     if cfg.mesh.standby_for is not None and cfg.mesh.standby_for == cfg.mesh.name:
-        raise ConfigError(f"{w}: mesh.standby_for = {cfg.mesh.standby_for!r}: a GCS cannot stand by for itself",
-                          "mesh.standby_for")
+        raise ConfigError(
+            f"{w}: mesh.standby_for = {cfg.mesh.standby_for!r}: a GCS cannot stand by for itself",
+            "mesh.standby_for",
+        )
     for i, lc in enumerate(cfg.links):
         try:
             parse_url(lc.url)
@@ -523,24 +566,34 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
         if out.signing_key is not None:
             path = _resolve(base, out.signing_key)
             if not path.exists():
-                raise ConfigError(f"{w}: {where}.signing_key = {out.signing_key!r}: no such file ({path})",
-                                  f"{where}.signing_key")
+                raise ConfigError(
+                    f"{w}: {where}.signing_key = {out.signing_key!r}: no such file ({path})",
+                    f"{where}.signing_key",
+                )
             out = replace(out, signing_key=str(path))
         outs.append(out)
     try:
         roster = tuple(check_vessel(v) for v in cfg.admission.roster)
     except VesselIdError as exc:
-        raise ConfigError(f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})",
-                          "admission.roster") from None
+        raise ConfigError(
+            f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})",
+            "admission.roster",
+        ) from None
     changes: dict[str, Any] = {"source": w}
     if any(o.signing_key for o in outs):  # the operators' key files, resolved
-        changes["mavlink_out"] = outs[0] if isinstance(cfg.mavlink_out, MavlinkOutConfig) else tuple(outs)
+        changes["mavlink_out"] = (
+            outs[0] if isinstance(cfg.mavlink_out, MavlinkOutConfig) else tuple(outs)
+        )
     if isinstance(cfg.tlog, TlogConfig):
         changes["tlog"] = replace(cfg.tlog, path=str(_resolve(base, cfg.tlog.path)))
     for name in ("tlog", "states_out", "state_db"):
         if isinstance(getattr(cfg, name), str):
             changes[name] = str(_resolve(base, getattr(cfg, name)))
-    for name, kind in (("signing_key", "file"), ("geofence", "file"), ("signing_key_dir", "directory")):
+    for name, kind in (
+        ("signing_key", "file"),
+        ("geofence", "file"),
+        ("signing_key_dir", "directory"),
+    ):
         value = getattr(cfg, name)
         if value is None:
             continue
@@ -549,8 +602,11 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             raise ConfigError(f"{w}: {name} = {value!r}: no such {kind} ({path})", name)
         changes[name] = str(path)
     z = cfg.zenoh
-    zfiles = {k: str(_resolve(base, getattr(z, k))) for k in ("users_file", "password_file", "ca", "cert", "key")
-              if getattr(z, k)}
+    zfiles = {
+        k: str(_resolve(base, getattr(z, k)))
+        for k in ("users_file", "password_file", "ca", "cert", "key")
+        if getattr(z, k)
+    }
     if zfiles:
         changes["zenoh"] = replace(z, **zfiles)
     from planner.mission import BUNDLED_MISSIONS
@@ -568,7 +624,10 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             missions.append(m)  # a bundled name, read as every command reads it (planner.files)
             continue
         if not path.exists():
-            raise ConfigError(f"{mw}.file = {m.file!r}: no such file ({path}), and not a bundled mission", f"{mp}.file")
+            raise ConfigError(
+                f"{mw}.file = {m.file!r}: no such file ({path}), and not a bundled mission",
+                f"{mp}.file",
+            )
         missions.append(replace(m, file=str(path)))
     changes["missions"] = tuple(missions)
     sv = cfg.survey
@@ -578,12 +637,16 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
         if sv.area not in BUNDLED_AREAS:
             path = _resolve(base, sv.area)
             if not path.exists():
-                raise ConfigError(f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area",
-                                  "survey.area")
+                raise ConfigError(
+                    f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area",
+                    "survey.area",
+                )
             sv = replace(sv, area=str(path))
         if not sv.vessels:
-            raise ConfigError(f"{w}: survey.vessels: a survey with an area needs the vessel ids that sail it",
-                              "survey.vessels")
+            raise ConfigError(
+                f"{w}: survey.vessels: a survey with an area needs the vessel ids that sail it",
+                "survey.vessels",
+            )
         for v in sv.vessels:
             try:
                 check_vessel(v)
@@ -594,7 +657,9 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
         folders = tuple(str(_resolve(base, f)) for f in cfg.paths.missions)
         for f in folders:
             if not Path(f).is_dir():
-                raise ConfigError(f"{w}: paths.missions: {f!r} is not a directory", "paths.missions")
+                raise ConfigError(
+                    f"{w}: paths.missions: {f!r} is not a directory", "paths.missions"
+                )
         changes["paths"] = replace(cfg.paths, missions=folders)
     changes["admission"] = replace(cfg.admission, roster=roster)
     return replace(cfg, **changes)
@@ -605,8 +670,23 @@ def _resolve(base: Path | None, value: str) -> Path:
     return p if p.is_absolute() or base is None else base / p
 
 
-__all__ = ["AdmissionConfig", "CommandLimits", "ConfigError", "GcsConfig", "LinkConfig", "MavlinkOutConfig",
-           "MissionConfig", "OriginConfig", "PathsConfig", "PlannerConfig", "RadioConfig", "RegistryConfig",
-           "SurveyConfig",
-           "TlogConfig", "ZenohConfig",
-           "config_from_dict", "load_config", "replace"]
+__all__ = [
+    "AdmissionConfig",
+    "CommandLimits",
+    "ConfigError",
+    "GcsConfig",
+    "LinkConfig",
+    "MavlinkOutConfig",
+    "MissionConfig",
+    "OriginConfig",
+    "PathsConfig",
+    "PlannerConfig",
+    "RadioConfig",
+    "RegistryConfig",
+    "SurveyConfig",
+    "TlogConfig",
+    "ZenohConfig",
+    "config_from_dict",
+    "load_config",
+    "replace",
+]

@@ -25,9 +25,24 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from gcs.bus.client import FleetsSeen, GcsPresence, Presence, PresenceSynced, Received, SourceMatching, WatchEvent
-from gcs.bus.keys import (ALIVE, KINDS, check_fleet, parse_claim_key, parse_gcs_alive_key, parse_survey_key,
-                          parse_vessel_key)
+from gcs.bus.client import (
+    FleetsSeen,
+    GcsPresence,
+    Presence,
+    PresenceSynced,
+    Received,
+    SourceMatching,
+    WatchEvent,
+)
+from gcs.bus.keys import (
+    ALIVE,
+    KINDS,
+    check_fleet,
+    parse_claim_key,
+    parse_gcs_alive_key,
+    parse_survey_key,
+    parse_vessel_key,
+)
 from gcs.bus.mesh import Claim, winners
 from gcs.bus.payloads import SCHEMAS, SURVEY_SCHEMAS
 from dialect.units import compass_deg as _compass_deg
@@ -35,9 +50,20 @@ from gcs.vessel_id import network_of
 
 _COLUMNS = (
     # (title, width); numbers right-aligned, text left-aligned.
-    ("vessel", 6), ("kind", 8), ("x_m", 9), ("y_m", 9), ("lat_deg", 11), ("lon_deg", 12),
-    ("spd_m/s", 7), ("hdg_compass°", 12), ("sig_m", 6), ("loss_%", 6), ("mission", 13),
-    ("seen_s", 7), ("gcs", 10), ("status", 6),
+    ("vessel", 6),
+    ("kind", 8),
+    ("x_m", 9),
+    ("y_m", 9),
+    ("lat_deg", 11),
+    ("lon_deg", 12),
+    ("spd_m/s", 7),
+    ("hdg_compass°", 12),
+    ("sig_m", 6),
+    ("loss_%", 6),
+    ("mission", 13),
+    ("seen_s", 7),
+    ("gcs", 10),
+    ("status", 6),
 )
 _LEFT = {"kind", "status", "mission", "gcs"}
 #: How many of the latest GCS events (a takeover, a GCS gone) the table shows under it.
@@ -96,6 +122,7 @@ def fleets_on_bus(keys: Iterable[str]) -> dict[str, int]:
         if parsed is not None:
             vessels.setdefault(parsed[0], set()).add(parsed[1])
     return {fleet: len(vessels[fleet]) for fleet in sorted(vessels)}
+
 
 #: Surveys a view keeps (more ids on the bus are counted and dropped: a put costs memory).
 MAX_SURVEYS = 16
@@ -176,7 +203,9 @@ class FleetView:
 
     def _apply_survey(self, sid: str, kind: str, payload: Any) -> bool:
         if not isinstance(payload, dict) or payload.get("schema") != SURVEY_SCHEMAS[kind]:
-            self.ignored[f"schema:{payload.get('schema') if isinstance(payload, dict) else None}"] += 1
+            self.ignored[
+                f"schema:{payload.get('schema') if isinstance(payload, dict) else None}"
+            ] += 1
             return False
         if sid not in self.surveys and len(self.surveys) >= MAX_SURVEYS:
             self.ignored["too_many_surveys"] += 1
@@ -192,10 +221,17 @@ class FleetView:
             got = self.surveys[sid]
             cov = _num(got.get("coverage"), "coverage_pct")
             counts = (got.get("lines") or got.get("coverage") or {}).get("counts") or {}
-            states = ", ".join(f"{counts.get(k, 0)} {k}" for k in ("done", "running", "partial", "pending")
-                               if isinstance(counts.get(k, 0), int))
+            states = ", ".join(
+                f"{counts.get(k, 0)} {k}"
+                for k in ("done", "running", "partial", "pending")
+                if isinstance(counts.get(k, 0), int)
+            )
             boats = (got.get("coverage") or {}).get("boats")
-            who = f"; boats {', '.join(str(b) for b in boats)}" if isinstance(boats, list) and boats else ""
+            who = (
+                f"; boats {', '.join(str(b) for b in boats)}"
+                if isinstance(boats, list) and boats
+                else ""
+            )
             out.append(f"survey {sid}: {_fmt(cov, '.1f')} % covered; lines {states}{who}")
         return out
 
@@ -281,14 +317,10 @@ class FleetView:
             return None
         if not self.other_fleets:
             return f"no vessel of fleet {self.fleet!r}, and no other fleet visible on the bus"
-        fleets = ", ".join(f"{name} ({n} vessel{'s' if n != 1 else ''})"
-                           for name, n in self.other_fleets.items())
+        fleets = ", ".join(
+            f"{name} ({n} vessel{'s' if n != 1 else ''})" for name, n in self.other_fleets.items()
+        )
         return f"no vessel of fleet {self.fleet!r}; fleets on the bus: {fleets}"
-
-    @property
-    def unknown_schema(self) -> int:
-        """How many payloads were ignored for their schema."""
-        return sum(n for reason, n in self.ignored.items() if reason.startswith("schema:"))
 
     def status(self, view: VesselView, now_s: float) -> str:
         """``alive``, ``lost``, ``stale`` (token held, data old) or ``-`` (not known yet).
@@ -364,6 +396,7 @@ class FleetView:
 
     def render(self, now_s: float) -> str:
         """The fleet as a fixed-width table at wall time ``now_s`` (s), one row per vessel."""
+
         def line(cells: tuple[str, ...]) -> str:
             out = []
             for (title, width), cell in zip(_COLUMNS, cells):
@@ -428,21 +461,45 @@ class ConsoleFeed:
                 payload = json.loads(event.data)
             except ValueError:
                 view.ignored["bad_json"] += 1
-                self._record(out, {"key": event.key, "via": event.via, "payload": None,
-                                   "error": "bad_json", "recv_wall_s": now_s})
+                self._record(
+                    out,
+                    {
+                        "key": event.key,
+                        "via": event.via,
+                        "payload": None,
+                        "error": "bad_json",
+                        "recv_wall_s": now_s,
+                    },
+                )
                 return out
             view.apply(event.key, payload, now_s, event.stamp)
-            self._record(out, {"key": event.key, "via": event.via, "payload": payload,
-                               "recv_wall_s": now_s})
+            self._record(
+                out, {"key": event.key, "via": event.via, "payload": payload, "recv_wall_s": now_s}
+            )
         elif isinstance(event, Presence):
             if view.liveliness(event.key, event.alive):
-                self._record(out, {"key": event.key, "via": "liveliness", "alive": event.alive,
-                                   "recv_wall_s": now_s})
+                self._record(
+                    out,
+                    {
+                        "key": event.key,
+                        "via": "liveliness",
+                        "alive": event.alive,
+                        "recv_wall_s": now_s,
+                    },
+                )
         elif isinstance(event, GcsPresence):
             for text in view.gcs_token(event.key, event.alive):
                 out.notes.append(f"oceano console: {text}")
-                self._record(out, {"key": event.key, "via": "liveliness", "alive": event.alive, "event": text,
-                                   "recv_wall_s": now_s})
+                self._record(
+                    out,
+                    {
+                        "key": event.key,
+                        "via": "liveliness",
+                        "alive": event.alive,
+                        "event": text,
+                        "recv_wall_s": now_s,
+                    },
+                )
         elif isinstance(event, PresenceSynced):
             view.presence_synced()
         elif isinstance(event, FleetsSeen):

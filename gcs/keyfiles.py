@@ -68,8 +68,10 @@ def reload_keys(core, signing_key: str | None, signing_key_dir: str | None) -> s
     core.rekey(ks.fleet, ks.vessels, ks.previous_fleet, ks.previous_vessels)
     held = core.keys.summary()
     prev = len(ks.previous_vessels) + (ks.previous_fleet is not None)
-    return (f"signing keys reloaded: fleet {held['fleet']}, {len(ks.vessels)} boat key(s), "
-            f"{prev} previous key(s) still verify")
+    return (
+        f"signing keys reloaded: fleet {held['fleet']}, {len(ks.vessels)} boat key(s), "
+        f"{prev} previous key(s) still verify"
+    )
 
 
 __all__ = ["KeySet", "load_key_set", "reload_keys"]

@@ -44,8 +44,13 @@ class RateLimitedLog:
         Monotonic seconds (the simulator's clock in tests).
     """
 
-    def __init__(self, logger: logging.Logger, *, window_s: float = WINDOW_S,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        logger: logging.Logger,
+        *,
+        window_s: float = WINDOW_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         if not window_s > 0:
             raise ValueError(f"window_s = {window_s!r}: must be positive (seconds)")
         self.logger = logger

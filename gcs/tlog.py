@@ -42,8 +42,16 @@ from dialect.stream import HEADER_V1, HEADER_V2, INCOMPAT_SIGNED, MAGIC_V1, MAGI
 from .errors import TlogError, TlogOpenError
 from .lograte import RateLimitedLog
 
-__all__ = ["TlogError", "TlogOpenError", "TlogWriter", "index_path", "read_tlog", "read_tlogs", "rotated_prefix",
-           "tlog_files"]
+__all__ = [
+    "TlogError",
+    "TlogOpenError",
+    "TlogWriter",
+    "index_path",
+    "read_tlog",
+    "read_tlogs",
+    "rotated_prefix",
+    "tlog_files",
+]
 
 log = logging.getLogger("oceano.gcs.tlog")
 
@@ -56,7 +64,11 @@ _STAMP_NAME = "%Y%m%dT%H%M%SZ"
 
 
 def _errno_name(exc: OSError) -> str:
-    return errno.errorcode.get(exc.errno, str(exc.errno)) if exc.errno is not None else type(exc).__name__
+    return (
+        errno.errorcode.get(exc.errno, str(exc.errno))
+        if exc.errno is not None
+        else type(exc).__name__
+    )
 
 
 class TlogWriter:
@@ -84,12 +96,22 @@ class TlogWriter:
         Unix seconds: the name of the first rotated file (later files: their first record's time).
     """
 
-    def __init__(self, path: str | os.PathLike[str], *, clock: Callable[[], float] = time.monotonic,
-                 retry_first_s: float = RETRY_FIRST_S, retry_max_s: float = RETRY_MAX_S,
-                 rotate_bytes: int = 0, rotate_s: float = 0.0, wall: Callable[[], float] = time.time) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        retry_first_s: float = RETRY_FIRST_S,
+        retry_max_s: float = RETRY_MAX_S,
+        rotate_bytes: int = 0,
+        rotate_s: float = 0.0,
+        wall: Callable[[], float] = time.time,
+    ) -> None:
         if rotate_bytes < 0 or not rotate_s >= 0:
-            raise TlogOpenError(f"tlog {path}: rotate_bytes = {rotate_bytes!r}, rotate_s = {rotate_s!r}: "
-                                "expected 0 (no rotation) or more")
+            raise TlogOpenError(
+                f"tlog {path}: rotate_bytes = {rotate_bytes!r}, rotate_s = {rotate_s!r}: "
+                "expected 0 (no rotation) or more"
+            )
         self.base = Path(path)
         self.path = self.base  # the file being written
         self.rotate_bytes = int(rotate_bytes)
@@ -118,7 +140,9 @@ class TlogWriter:
             else:
                 self._fd = self._open()
         except OSError as exc:
-            raise TlogOpenError(f"tlog {self.path}: cannot open for appending: {exc.strerror or exc}") from exc
+            raise TlogOpenError(
+                f"tlog {self.path}: cannot open for appending: {exc.strerror or exc}"
+            ) from exc
 
     @property
     def rotating(self) -> bool:
@@ -161,8 +185,14 @@ class TlogWriter:
             self._index(closed=True)
 
     def _index(self, closed: bool) -> None:
-        entry = {"file": self.path.name, "first_s": self._file_first_s, "last_s": self._file_last_s,
-                 "frames": self._file_frames, "bytes": self._size, "closed": closed}
+        entry = {
+            "file": self.path.name,
+            "first_s": self._file_first_s,
+            "last_s": self._file_last_s,
+            "frames": self._file_frames,
+            "bytes": self._size,
+            "closed": closed,
+        }
         line = json.dumps(entry, separators=(",", ":")) + "\n"
         try:  # one append of one line: a killed writer leaves whole lines (a torn last one is skipped)
             fd = os.open(index_path(self.base), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
@@ -172,15 +202,21 @@ class TlogWriter:
                 os.close(fd)
         except OSError as exc:
             self.index_errors += 1
-            self._said.error(("index", _errno_name(exc)), "tlog index %s: %s; the files are still found by name",
-                             index_path(self.base), exc.strerror or exc)
+            self._said.error(
+                ("index", _errno_name(exc)),
+                "tlog index %s: %s; the files are still found by name",
+                index_path(self.base),
+                exc.strerror or exc,
+            )
 
     def _rotate_before(self, t_unix_s: float, n: int) -> None:
         """Close the file and start the next if a record of ``n`` bytes at ``t_unix_s`` is past a limit."""
         if not self._file_frames:
             return
-        if not ((self.rotate_bytes and self._size + n > self.rotate_bytes)
-                or (self.rotate_s and t_unix_s - self._file_start_s >= self.rotate_s)):
+        if not (
+            (self.rotate_bytes and self._size + n > self.rotate_bytes)
+            or (self.rotate_s and t_unix_s - self._file_start_s >= self.rotate_s)
+        ):
             return
         self._close_fd()
         self._finish_file()
@@ -239,8 +275,11 @@ class TlogWriter:
             self._file_frames += 1
             self._file_last_s = t_unix_s
         if self._dropped_in_outage:
-            log.warning("tlog %s: writing again; %d frames were processed but not logged",
-                        self.path, self._dropped_in_outage)
+            log.warning(
+                "tlog %s: writing again; %d frames were processed but not logged",
+                self.path,
+                self._dropped_in_outage,
+            )
             self._dropped_in_outage = 0
         self._delay_s = self._retry_first_s
         return True
@@ -253,7 +292,7 @@ class TlogWriter:
             n = _frame_length(data, at)
             if n is None or n < 0 or at + n > len(data):
                 break
-            written += bool(self.write(t_unix_s, data[at:at + n]))
+            written += bool(self.write(t_unix_s, data[at : at + n]))
             at += n
         return written
 
@@ -279,17 +318,35 @@ class TlogWriter:
         kind = _errno_name(exc)
         self.errors[kind] = self.errors.get(kind, 0) + 1
         # Once a minute per kind, with a count: a full disk must not also flood the log.
-        self._said.error(kind, "tlog %s: %s (%s); frames are still processed but not logged, retrying every %g-%g s",
-                         self.path, exc.strerror or exc, kind, self._retry_first_s, self._retry_max_s)
+        self._said.error(
+            kind,
+            "tlog %s: %s (%s); frames are still processed but not logged, retrying every %g-%g s",
+            self.path,
+            exc.strerror or exc,
+            kind,
+            self._retry_first_s,
+            self._retry_max_s,
+        )
         self._retry_at = now_s + self._delay_s
         self._delay_s = min(2 * self._delay_s, self._retry_max_s)
 
     def stats(self) -> dict:
         """Counters for a status report (JSON-ready)."""
-        out = {"path": str(self.path), "writing": self.writing, "records": self.records, "bytes": self.bytes,
-               "frames_dropped": self.frames_dropped, "errors": dict(self.errors), "reopens": self.reopens}
+        out = {
+            "path": str(self.path),
+            "writing": self.writing,
+            "records": self.records,
+            "bytes": self.bytes,
+            "frames_dropped": self.frames_dropped,
+            "errors": dict(self.errors),
+            "reopens": self.reopens,
+        }
         if self.rotating:
-            out |= {"index": str(index_path(self.base)), "files": self.files, "index_errors": self.index_errors}
+            out |= {
+                "index": str(index_path(self.base)),
+                "files": self.files,
+                "index_errors": self.index_errors,
+            }
         return out
 
     def close(self) -> None:
@@ -320,7 +377,9 @@ def _frame_length(data: bytes, at: int) -> int | None:
     return -1
 
 
-def read_tlog(path: str | os.PathLike[str], *, strict: bool = False) -> Iterator[tuple[float, bytes]]:
+def read_tlog(
+    path: str | os.PathLike[str], *, strict: bool = False
+) -> Iterator[tuple[float, bytes]]:
     """Yield ``(t_unix_s, frame)`` for every record.
 
     A record cut short at the end of the file (a writer killed mid-write) ends the iteration, or
@@ -339,11 +398,13 @@ def read_tlog(path: str | os.PathLike[str], *, strict: bool = False) -> Iterator
             while at + _STAMP.size < end:
                 n = _frame_length(buf, at + _STAMP.size)
                 if n == -1:
-                    raise TlogError(f"{p}: byte {base + at + _STAMP.size} is not a MAVLink start marker")
+                    raise TlogError(
+                        f"{p}: byte {base + at + _STAMP.size} is not a MAVLink start marker"
+                    )
                 if n is None or at + _STAMP.size + n > end:
                     break  # the rest of this record is in the next chunk (or cut short)
                 (stamp,) = _STAMP.unpack_from(buf, at)
-                yield stamp * 1e-6, buf[at + _STAMP.size: at + _STAMP.size + n]
+                yield stamp * 1e-6, buf[at + _STAMP.size : at + _STAMP.size + n]
                 at += _STAMP.size + n
             if not chunk:
                 if at < end and strict:
@@ -365,7 +426,9 @@ def rotated_prefix(base: str | os.PathLike[str]) -> str:
 
 
 def _rotated_name(base: Path) -> re.Pattern[str]:
-    return re.compile(re.escape(rotated_prefix(base)) + r"\d{8}T\d{6}Z(?:-\d+)?" + re.escape(base.suffix) + "$")
+    return re.compile(
+        re.escape(rotated_prefix(base)) + r"\d{8}T\d{6}Z(?:-\d+)?" + re.escape(base.suffix) + "$"
+    )
 
 
 def _read_index(index: Path) -> list[Path]:
@@ -390,8 +453,10 @@ def _read_index(index: Path) -> list[Path]:
     files = [index.with_name(name) for name in names]
     for f in files:
         if not f.is_file():
-            raise TlogError(f"tlog index {index}: lists {f.name}, which is missing (give the folder to read "
-                            "the files that are left)")
+            raise TlogError(
+                f"tlog index {index}: lists {f.name}, which is missing (give the folder to read "
+                "the files that are left)"
+            )
     return files
 
 
@@ -427,12 +492,16 @@ def tlog_files(path: str | os.PathLike[str]) -> list[Path]:
     parent = p.parent if p.parent.is_dir() else None
     files = [f for f in parent.iterdir() if pattern.match(f.name) and f.is_file()] if parent else []
     if not files:
-        raise TlogError(f"{p}: no such tlog, index ({index_path(p).name}) or rotated files "
-                        f"({rotated_prefix(p)}*{p.suffix})")
+        raise TlogError(
+            f"{p}: no such tlog, index ({index_path(p).name}) or rotated files "
+            f"({rotated_prefix(p)}*{p.suffix})"
+        )
     return sorted(files, key=lambda f: (_first_stamp(f), f.name))
 
 
-def read_tlogs(path: str | os.PathLike[str], *, strict: bool = False) -> Iterator[tuple[float, bytes]]:
+def read_tlogs(
+    path: str | os.PathLike[str], *, strict: bool = False
+) -> Iterator[tuple[float, bytes]]:
     """:func:`read_tlog` of every file of a log (:func:`tlog_files`), in order, as one.
 
     A file cut short (a run killed mid-record, then restarted into a new file) ends at its last

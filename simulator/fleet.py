@@ -74,20 +74,38 @@ class SimFleet:
         polls it nor hands it frames (its boat floats, as a boat at its mooring does).
     """
 
-    def __init__(self, n_boats: int, origin: GeoOrigin, *, mission: Mission | None = None,
-                 sysid_base: int = 1, seed: int = 0, config: VehicleConfig | None = None,
-                 guidance: GuidanceParams | None = None, sensors: SensorParams | None = None,
-                 datagram: bool = True, x0: np.ndarray | None = None, signing_key: bytes | None = None,
-                 boat_keys: dict[int, bytes] | None = None, sign_telemetry: bool = False,
-                 signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None,
-                 switch_on_s: Sequence[float] | None = None) -> None:
+    def __init__(
+        self,
+        n_boats: int,
+        origin: GeoOrigin,
+        *,
+        mission: Mission | None = None,
+        sysid_base: int = 1,
+        seed: int = 0,
+        config: VehicleConfig | None = None,
+        guidance: GuidanceParams | None = None,
+        sensors: SensorParams | None = None,
+        datagram: bool = True,
+        x0: np.ndarray | None = None,
+        signing_key: bytes | None = None,
+        boat_keys: dict[int, bytes] | None = None,
+        sign_telemetry: bool = False,
+        signing_clock: Callable[[], float] | None = None,
+        utc_at_boot_s: float | None = None,
+        switch_on_s: Sequence[float] | None = None,
+    ) -> None:
         if n_boats < 1:
             raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
-        if switch_on_s is not None and (len(switch_on_s) != n_boats or not all(t >= 0 for t in switch_on_s)):
-            raise SimulatorParameterError(f"switch_on_s = {switch_on_s!r}: need {n_boats} times >= 0 (s)")
-        if not (1 <= sysid_base and sysid_base + n_boats - 1 <= 254):
+        if switch_on_s is not None and (
+            len(switch_on_s) != n_boats or not all(t >= 0 for t in switch_on_s)
+        ):
             raise SimulatorParameterError(
-                f"sysid_base = {sysid_base!r} with {n_boats} boats: system ids must stay in 1..254")
+                f"switch_on_s = {switch_on_s!r}: need {n_boats} times >= 0 (s)"
+            )
+        if not (sysid_base >= 1 and sysid_base + n_boats - 1 <= 254):
+            raise SimulatorParameterError(
+                f"sysid_base = {sysid_base!r} with {n_boats} boats: system ids must stay in 1..254"
+            )
         cfg = VehicleConfig() if config is None else config
         self.path = None
         start, x0 = x0, np.zeros((n_boats, 5))
@@ -113,11 +131,19 @@ class SimFleet:
             # A boat's own key signs everything to it; the fleet key then only its broadcasts.
             keys = [own] if own is not None else [signing_key] if signing_key is not None else []
             boot_s = self.fleet.t_s + (float(switch_on_s[i]) if switch_on_s is not None else 0.0)
-            core = VehicleCore(sysid, self.fleet.followers[i], origin, cfg,
-                               boot_s=boot_s, datagram=datagram, signing_keys=keys or None,
-                               sign_telemetry=sign_telemetry and bool(keys), signing_clock=signing_clock,
-                               broadcast_keys=[signing_key] if own is not None and signing_key is not None else (),
-                               utc_at_boot_s=utc_at_boot_s)
+            core = VehicleCore(
+                sysid,
+                self.fleet.followers[i],
+                origin,
+                cfg,
+                boot_s=boot_s,
+                datagram=datagram,
+                signing_keys=keys or None,
+                sign_telemetry=sign_telemetry and bool(keys),
+                signing_clock=signing_clock,
+                broadcast_keys=[signing_key] if own is not None and signing_key is not None else (),
+                utc_at_boot_s=utc_at_boot_s,
+            )
             self.fleet.followers[i] = core.guidance  # the fleet's loop now runs through the vehicle
             core.state = self._state(i)
             self.cores.append(core)
@@ -127,7 +153,7 @@ class SimFleet:
             wps = np.asarray(mission.waypoints_xy_m, float)
             lat, lon = to_geodetic(wps[:, 0], wps[:, 1], origin)
             for core in self.cores:
-                core.home = core._latlon(core.state.x_m, core.state.y_m)
+                core.home = core.frame.latlon(core.state.x_m, core.state.y_m)
                 core.load_mission_waypoints(lat, lon)
                 core.set_armed(True)
                 core.follow_planned(self.path, list(range(1, len(wps) + 1)), wps)
@@ -146,10 +172,15 @@ class SimFleet:
         # its estimate is of that time, not of the next tick's start.
         readings = self.fleet.readings
         nav = self.fleet.nav
-        return BoatState(self.fleet.t_s if readings is None else readings.t_s,
-                         float(nav.position[i, 0]), float(nav.position[i, 1]),
-                         float(nav.velocity[i, 0]), float(nav.velocity[i, 1]), float(nav.theta[i]),
-                         float(nav.omega[i]))
+        return BoatState(
+            self.fleet.t_s if readings is None else readings.t_s,
+            float(nav.position[i, 0]),
+            float(nav.position[i, 1]),
+            float(nav.velocity[i, 0]),
+            float(nav.velocity[i, 1]),
+            float(nav.theta[i]),
+            float(nav.omega[i]),
+        )
 
     def step(self) -> None:
         """One control tick of the physics; every core observes its boat."""
@@ -180,11 +211,13 @@ class SimFleet:
             log = self.truth(i)
             s = core.sysid
             out[f"t_s_{s}"] = log.t_s - core.boot_s
-            out[f"x_m_{s}"] = log.x_m - core._offset[0]
-            out[f"y_m_{s}"] = log.y_m - core._offset[1]
+            out[f"x_m_{s}"] = log.x_m - core.frame.offset[0]
+            out[f"y_m_{s}"] = log.y_m - core.frame.offset[1]
             out[f"heading_rad_{s}"] = log.heading_rad
             out[f"speed_mps_{s}"] = log.speed_mps
-            out[f"origin_{s}"] = np.array([core.origin.lat_deg, core.origin.lon_deg, core.origin.alt_m])
+            out[f"origin_{s}"] = np.array(
+                [core.origin.lat_deg, core.origin.lon_deg, core.origin.alt_m]
+            )
         return out
 
     def write_truth(self, path: str | Path) -> Path:
@@ -228,7 +261,9 @@ def mission_complete(core: VehicleCore) -> bool:
     """
     if core.active is Following.PATH:
         prog = core.helm.follower.progress
-        return core.helm.path_last and prog.last_index >= 0 and prog.current_index >= prog.last_index
+        return (
+            core.helm.path_last and prog.last_index >= 0 and prog.current_index >= prog.last_index
+        )
     return bool(core.mission_complete)
 
 
@@ -243,8 +278,15 @@ class BoatLink(Protocol):
         """Send one frame (a datagram, or bytes on a stream)."""
 
 
-async def drive(sim: SimFleet, links: Sequence[BoatLink], clock: PacedClock, stop: asyncio.Event, *,
-                duration_s: float | None = None, max_wait_wall_s: float = 0.01) -> None:
+async def drive(
+    sim: SimFleet,
+    links: Sequence[BoatLink],
+    clock: PacedClock,
+    stop: asyncio.Event,
+    *,
+    duration_s: float | None = None,
+    max_wait_wall_s: float = 0.01,
+) -> None:
     """Run ``sim`` over opened ``links`` (one per boat, in the order of ``sim.cores``) until
     ``stop`` is set (or ``duration_s`` of simulated time).
 
@@ -281,7 +323,7 @@ async def drive(sim: SimFleet, links: Sequence[BoatLink], clock: PacedClock, sto
         delay = min(max(clock.wall_delay_s(wake), 0.0005), max_wait_wall_s)
         try:
             await asyncio.wait_for(stop.wait(), delay)
-        except (asyncio.TimeoutError, TimeoutError):
+        except TimeoutError:
             pass
 
 

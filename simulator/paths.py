@@ -34,9 +34,14 @@ class ReferencePath:
     def window(self, first: int, count: int) -> dict[str, np.ndarray | int]:
         """Keyword arguments of ``PathFollower.load_window`` for sub-waypoints first..first+count−1."""
         sl = slice(first, first + count)
-        return dict(first_index=first, x_m=self.x_m[sl], y_m=self.y_m[sl],
-                    speed_mps=self.speed_mps[sl], heading_rad=self.heading_rad[sl],
-                    curvature_1pm=self.curvature_1pm[sl])
+        return dict(
+            first_index=first,
+            x_m=self.x_m[sl],
+            y_m=self.y_m[sl],
+            speed_mps=self.speed_mps[sl],
+            heading_rad=self.heading_rad[sl],
+            curvature_1pm=self.curvature_1pm[sl],
+        )
 
 
 def filleted_path(
@@ -78,7 +83,8 @@ def filleted_path(
         i = int(np.argmin(straight))
         raise SimulatorParameterError(
             f"waypoints_m[{i}]..[{i + 1}] is {leg[i]:.2f} m long: the arcs of radius "
-            f"{radius_m} m at its ends need {t_in[i] + t_out[i]:.2f} m")
+            f"{radius_m} m at its ends need {t_in[i] + t_out[i]:.2f} m"
+        )
     # Pieces as (length, start point, start heading, curvature).
     pieces = []
     for i in range(len(leg)):
@@ -118,21 +124,36 @@ def filleted_path(
     return ReferencePath(x, y, speed, np.angle(np.exp(1j * h)), k)
 
 
-def demo_survey_path(speed_mps: float = 2.0, spacing_m: float = 1.0, radius_m: float = 8.0) -> ReferencePath:
+def demo_survey_path(
+    speed_mps: float = 2.0, spacing_m: float = 1.0, radius_m: float = 8.0
+) -> ReferencePath:
     """A survey-like test path: a transit leg, a lawnmower of three lines, a return.
 
     About 1 km long, with corners of 45° to 90°, left and right, all
     rounded with ``radius_m``.
     """
-    corners = np.array([
-        [0.0, 0.0], [80.0, 0.0], [140.0, 60.0], [140.0, 180.0], [165.0, 180.0],
-        [165.0, 60.0], [190.0, 60.0], [190.0, 180.0], [120.0, 220.0], [20.0, 120.0],
-    ])
+    corners = np.array(
+        [
+            [0.0, 0.0],
+            [80.0, 0.0],
+            [140.0, 60.0],
+            [140.0, 180.0],
+            [165.0, 180.0],
+            [165.0, 60.0],
+            [190.0, 60.0],
+            [190.0, 180.0],
+            [120.0, 220.0],
+            [20.0, 120.0],
+        ]
+    )
     return filleted_path(corners, radius_m=radius_m, spacing_m=spacing_m, speed_mps=speed_mps)
 
 
 def cross_track_error(
-    x_m: np.ndarray, y_m: np.ndarray, path_x_m: np.ndarray, path_y_m: np.ndarray,
+    x_m: np.ndarray,
+    y_m: np.ndarray,
+    path_x_m: np.ndarray,
+    path_y_m: np.ndarray,
     chunk: int = 512,
 ) -> np.ndarray:
     """Distance from each point to the nearest segment of a polyline (m).
@@ -154,7 +175,7 @@ def cross_track_error(
     L2 = np.maximum(dx * dx + dy * dy, 1e-18)
     out = np.empty(px.size)
     for i in range(0, px.size, chunk):
-        qx, qy = px[i:i + chunk, None] - ax, py[i:i + chunk, None] - ay
+        qx, qy = px[i : i + chunk, None] - ax, py[i : i + chunk, None] - ay
         t = np.clip((qx * dx + qy * dy) / L2, 0.0, 1.0)
-        out[i:i + chunk] = np.sqrt(np.min((qx - t * dx) ** 2 + (qy - t * dy) ** 2, axis=1))
+        out[i : i + chunk] = np.sqrt(np.min((qx - t * dx) ** 2 + (qy - t * dy) ** 2, axis=1))
     return out

@@ -21,8 +21,8 @@ nondecreasing ``t_s``, :meth:`RadioChannel.deliveries` up to a time. One seeded
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
 from collections.abc import Hashable
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -67,7 +67,8 @@ class GilbertElliott:
         """A time-based burst channel: outages of mean ``mean_bad_s`` s, gaps of mean ``mean_good_s`` s."""
         if not (mean_bad_s > 0 and mean_good_s > 0):
             raise SimulatorParameterError(
-                f"GilbertElliott.bursts: mean_bad_s = {mean_bad_s!r}, mean_good_s = {mean_good_s!r}: must be > 0")
+                f"GilbertElliott.bursts: mean_bad_s = {mean_bad_s!r}, mean_good_s = {mean_good_s!r}: must be > 0"
+            )
         return cls(0.0, 0.0, 0.0, loss_bad, float(mean_bad_s), float(mean_good_s))
 
     @property
@@ -84,12 +85,16 @@ class GilbertElliott:
         for name, value in asdict(self).items():
             if name in ("mean_bad_s", "mean_good_s"):
                 if not (value >= 0 and math.isfinite(value)):
-                    raise SimulatorParameterError(f"GilbertElliott.{name} = {value!r}: must be >= 0")
+                    raise SimulatorParameterError(
+                        f"GilbertElliott.{name} = {value!r}: must be >= 0"
+                    )
                 continue
             if not 0.0 <= value <= 1.0:
                 raise SimulatorParameterError(f"GilbertElliott.{name} = {value!r}: need 0..1")
         if self.p_good_to_bad > 0 and self.p_bad_to_good == 0:
-            raise SimulatorParameterError("GilbertElliott.p_bad_to_good = 0: the bad state would never end")
+            raise SimulatorParameterError(
+                "GilbertElliott.p_bad_to_good = 0: the bad state would never end"
+            )
 
     @property
     def mean_loss(self) -> float:
@@ -156,20 +161,32 @@ class RadioParams:
         if not (self.baud > 0 and math.isfinite(self.baud)):
             raise SimulatorParameterError(f"RadioParams.baud = {self.baud!r}: must be > 0")
         if not self.bits_per_byte >= 8:
-            raise SimulatorParameterError(f"RadioParams.bits_per_byte = {self.bits_per_byte!r}: must be >= 8")
+            raise SimulatorParameterError(
+                f"RadioParams.bits_per_byte = {self.bits_per_byte!r}: must be >= 8"
+            )
         for name in ("loss_p", "ber", "dup_p", "reorder_p"):
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise SimulatorParameterError(f"RadioParams.{name} = {getattr(self, name)!r}: need 0..1")
+                raise SimulatorParameterError(
+                    f"RadioParams.{name} = {getattr(self, name)!r}: need 0..1"
+                )
         if not self.latency_s >= 0:
-            raise SimulatorParameterError(f"RadioParams.latency_s = {self.latency_s!r}: must be >= 0")
+            raise SimulatorParameterError(
+                f"RadioParams.latency_s = {self.latency_s!r}: must be >= 0"
+            )
         for iv in self.outages:
             if not (len(iv) == 2 and iv[0] <= iv[1]):
-                raise SimulatorParameterError(f"RadioParams.outages: {iv!r}: need (start_s, end_s) with start <= end")
+                raise SimulatorParameterError(
+                    f"RadioParams.outages: {iv!r}: need (start_s, end_s) with start <= end"
+                )
         for name in ("dup_delay_s", "reorder_delay_s"):
             if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
-                raise SimulatorParameterError(f"RadioParams.{name} = {getattr(self, name)!r}: must be >= 0")
+                raise SimulatorParameterError(
+                    f"RadioParams.{name} = {getattr(self, name)!r}: must be >= 0"
+                )
         if not self.max_backlog_s > 0:
-            raise SimulatorParameterError(f"RadioParams.max_backlog_s = {self.max_backlog_s!r}: must be > 0")
+            raise SimulatorParameterError(
+                f"RadioParams.max_backlog_s = {self.max_backlog_s!r}: must be > 0"
+            )
 
     @property
     def bytes_per_s(self) -> float:
@@ -203,7 +220,8 @@ class RadioStats:
     duplicated: int = 0
     reordered: int = 0
     per_side: dict[str, dict[str, int]] = field(
-        default_factory=lambda: {s: {"sent": 0, "delivered": 0, "collided": 0} for s in SIDES})
+        default_factory=lambda: {s: {"sent": 0, "delivered": 0, "collided": 0} for s in SIDES}
+    )
 
     def as_dict(self, elapsed_s: float | None = None) -> dict:
         """Plain dictionary (for JSON); with ``elapsed_s`` adds utilisation and throughput."""
@@ -261,7 +279,9 @@ class RadioChannel:
     seed : int or numpy.random.Generator
     """
 
-    def __init__(self, params: RadioParams | None = None, seed: int | np.random.Generator = 0) -> None:
+    def __init__(
+        self, params: RadioParams | None = None, seed: int | np.random.Generator = 0
+    ) -> None:
         self.params = RadioParams() if params is None else params
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.stats = RadioStats()
@@ -277,7 +297,9 @@ class RadioChannel:
         self._busy_buffer: list[tuple[float, float]] = []
         self._horizon_s = -math.inf  # frames ending by here are settled
 
-    def transmit(self, t_s: float, side: str, data: bytes, station: Hashable | None = None) -> int | None:
+    def transmit(
+        self, t_s: float, side: str, data: bytes, station: Hashable | None = None
+    ) -> int | None:
         """Offer a frame to the channel at ``t_s``.
 
         Parameters
@@ -301,7 +323,8 @@ class RadioChannel:
         if not t_s >= max(self._last_t_s, self._horizon_s):
             raise RadioError(
                 f"t_s = {t_s!r}: transmissions must come in time order, after "
-                f"{max(self._last_t_s, self._horizon_s)!r} (last transmission or settled time)")
+                f"{max(self._last_t_s, self._horizon_s)!r} (last transmission or settled time)"
+            )
         if len(data) == 0:
             raise RadioError("data: a frame has at least one byte")
         self._last_t_s = t_s
@@ -375,7 +398,11 @@ class RadioChannel:
                     self._ge_bad = bool(rng.random() < ge.p_bad_after(self._ge_bad, dt))
                     self._ge_t_s = tx.end_s
                 else:
-                    self._ge_bad = (rng.random() >= ge.p_bad_to_good) if self._ge_bad else (rng.random() < ge.p_good_to_bad)
+                    self._ge_bad = (
+                        (rng.random() >= ge.p_bad_to_good)
+                        if self._ge_bad
+                        else (rng.random() < ge.p_good_to_bad)
+                    )
                 if rng.random() < (ge.loss_bad if self._ge_bad else ge.loss_good):
                     self.stats.dropped_burst += 1
                     continue
@@ -402,11 +429,21 @@ class RadioChannel:
             if p.reorder_p > 0 and rng.random() < p.reorder_p:
                 t_arrive += float(rng.uniform(0.0, p.reorder_delay_s))
                 self.stats.reordered += 1
-            self._ready.append(Delivery(t_arrive, other_side(tx.side), tx.station, data, corrupted, tx.tx_id))
+            self._ready.append(
+                Delivery(t_arrive, other_side(tx.side), tx.station, data, corrupted, tx.tx_id)
+            )
             if p.dup_p > 0 and rng.random() < p.dup_p:
                 self.stats.duplicated += 1
-                self._ready.append(Delivery(t_arrive + p.dup_delay_s, other_side(tx.side), tx.station, data,
-                                            corrupted, tx.tx_id))
+                self._ready.append(
+                    Delivery(
+                        t_arrive + p.dup_delay_s,
+                        other_side(tx.side),
+                        tx.station,
+                        data,
+                        corrupted,
+                        tx.tx_id,
+                    )
+                )
 
     def deliveries(self, until_t_s: float) -> list[Delivery]:
         """Frames that arrive by ``until_t_s``, in arrival order.
@@ -418,7 +455,7 @@ class RadioChannel:
         self._settle(until_t_s - self.params.latency_s if self.params.latency_s else until_t_s)
         self._ready.sort(key=lambda d: (d.t_s, d.tx_id))
         out = [d for d in self._ready if d.t_s <= until_t_s]
-        self._ready = self._ready[len(out):]
+        self._ready = self._ready[len(out) :]
         return out
 
     def next_event_s(self) -> float | None:
@@ -426,10 +463,6 @@ class RadioChannel:
         times = [d.t_s for d in self._ready]
         times += [tx.end_s + self.params.latency_s for tx in self._pending]
         return min(times) if times else None
-
-    def busy_until_s(self) -> float:
-        """End of the last scheduled airtime (the channel is free after it)."""
-        return self._channel_free_s
 
     def flush(self) -> list[Delivery]:
         """Settle and return everything still on the air or in flight (ends the run)."""

@@ -95,15 +95,24 @@ def _fig4_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--duration", type=float, default=300.0, help="simulated seconds (default 300)")
-    p.add_argument("--loss", type=float, default=0.05, help="fraction of packets lost (default 0.05)")
-    p.add_argument("--model", choices=("paper", "drag"), default="paper",
-                   help="process model: the paper's eq. (13)-(14) (default) or the drag model")
+    p.add_argument(
+        "--loss", type=float, default=0.05, help="fraction of packets lost (default 0.05)"
+    )
+    p.add_argument(
+        "--model",
+        choices=("paper", "drag"),
+        default="paper",
+        help="process model: the paper's eq. (13)-(14) (default) or the drag model",
+    )
 
 
 def _fig4_run(args: argparse.Namespace) -> int:
     if not 0.0 <= args.loss < 1.0 or not args.duration >= 10.0:
-        print(f"oceano paper fig4: --loss={args.loss} must be in [0, 1) and "
-              f"--duration={args.duration} >= 10", file=sys.stderr)
+        print(
+            f"oceano paper fig4: --loss={args.loss} must be in [0, 1) and "
+            f"--duration={args.duration} >= 10",
+            file=sys.stderr,
+        )
         return 2
     t, errors, rmse = fig4_data(args.duration, args.seed, args.loss, args.model)
     if args.out:
@@ -113,8 +122,11 @@ def _fig4_run(args: argparse.Namespace) -> int:
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(8, 4))
-        labels = {"all_packets": "all packets", "lost_as_zeros": f"{args.loss:.0%} lost, fed as zeros",
-                  "lost_masked": f"{args.loss:.0%} lost, masked gain"}
+        labels = {
+            "all_packets": "all packets",
+            "lost_as_zeros": f"{args.loss:.0%} lost, fed as zeros",
+            "lost_masked": f"{args.loss:.0%} lost, masked gain",
+        }
         for case in _CASES:
             ax.plot(t, errors[case], lw=0.8, label=f"{labels[case]} (RMSE {rmse[case]:.2f} m)")
         ax.set_yscale("log")
@@ -126,8 +138,19 @@ def _fig4_run(args: argparse.Namespace) -> int:
         fig.savefig(args.out, dpi=120)
         plt.close(fig)
     if args.json:
-        print(json.dumps({"figure": "fig4", "model": args.model, "seed": args.seed, "loss": args.loss,
-                          "duration_s": args.duration, "rmse_m": rmse, "out": args.out}))
+        print(
+            json.dumps(
+                {
+                    "figure": "fig4",
+                    "model": args.model,
+                    "seed": args.seed,
+                    "loss": args.loss,
+                    "duration_s": args.duration,
+                    "rmse_m": rmse,
+                    "out": args.out,
+                }
+            )
+        )
     else:
         for case in _CASES:
             print(f"{case:15s} rmse_m={rmse[case]:.4f}")
@@ -139,8 +162,11 @@ def _fig4_run(args: argparse.Namespace) -> int:
 
 #: Figure registry: name → (one-line help, add_arguments, run).
 FIGURES = {
-    "fig4": ("Fig. 4: position error with all packets, 5 % lost as zeros, 5 % lost masked",
-             _fig4_arguments, _fig4_run),
+    "fig4": (
+        "Fig. 4: position error with all packets, 5 % lost as zeros, 5 % lost masked",
+        _fig4_arguments,
+        _fig4_run,
+    ),
 }
 
 

@@ -33,8 +33,13 @@ def _points(payload: dict, max_points: int) -> np.ndarray:
         raise AdoptError(f"path payload: {exc}") from None
     if not (x.ndim == 1 and x.shape == y.shape == v.shape and 2 <= len(x) <= max_points):
         raise AdoptError(f"path payload: x_m, y_m, speed_mps must be 2..{max_points} numbers each")
-    if not (np.isfinite(x).all() and np.isfinite(y).all() and np.isfinite(v).all() and math.isfinite(spacing)
-            and spacing > 0):
+    if not (
+        np.isfinite(x).all()
+        and np.isfinite(y).all()
+        and np.isfinite(v).all()
+        and math.isfinite(spacing)
+        and spacing > 0
+    ):
         raise AdoptError("path payload: non-finite coordinates, speeds or spacing")
     return paths.wire_points(SimpleNamespace(x_m=x, y_m=y, speed_mps=v, spacing_m=spacing))
 
@@ -56,7 +61,9 @@ def adopt_path(core, payload: dict) -> list[Action]:
     if v is None:
         v = core.vessels[vid] = Vessel(vid)
     if not v.oceano:
-        raise AdoptError(f"{v.name}: a {v.kind} vessel's mission is not adopted (its MAVSDK shell holds it)")
+        raise AdoptError(
+            f"{v.name}: a {v.kind} vessel's mission is not adopted (its MAVSDK shell holds it)"
+        )
     if v.path is not None and v.path.path_id == pid:
         return []
     points = _points(payload, core.config.max_points)
@@ -66,7 +73,11 @@ def adopt_path(core, payload: dict) -> list[Action]:
     v.next_path_id = max(v.next_path_id, next_id(pid))
     core.path_id_floor(next_id(pid))
     core.dirty.add(vid)
-    return [Notice("info", f"{v.name}: path {pid} ({len(points)} sub-waypoints) adopted from the bus", vid)]
+    return [
+        Notice(
+            "info", f"{v.name}: path {pid} ({len(points)} sub-waypoints) adopted from the bus", vid
+        )
+    ]
 
 
 def take_over(core, now_s: float) -> list[Action]:
@@ -74,8 +85,13 @@ def take_over(core, now_s: float) -> list[Action]:
     for ch in core.channels.values():
         ch.ask_replan(now_s)
     held = {vid: v.path.held_end for vid, v in core.vessels.items() if v.path is not None}
-    return [Notice("info", f"uplink taken over: {len(core.channels)} network(s), "
-                           f"{len(held)} mission(s) resumed from the boats' reports ({held})")]
+    return [
+        Notice(
+            "info",
+            f"uplink taken over: {len(core.channels)} network(s), "
+            f"{len(held)} mission(s) resumed from the boats' reports ({held})",
+        )
+    ]
 
 
 __all__ = ["AdoptError", "adopt_path", "take_over"]

@@ -34,8 +34,15 @@ class JoinOffer:
     uplink_taken_s: float
 
 
-def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplanned: bool, minislot_s: float,
-                every_cycles: int, released: tuple[int, ...] = ()) -> JoinOffer | None:
+def join_window(
+    plan: ChannelPlan,
+    cycle_index: int,
+    joining: list[int],
+    unplanned: bool,
+    minislot_s: float,
+    every_cycles: int,
+    released: tuple[int, ...] = (),
+) -> JoinOffer | None:
     """The join window of this cycle (None: none offered).
 
     Parameters
@@ -55,7 +62,9 @@ def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplann
     """
     busy = bool(joining) or unplanned
     due = cycle_index % max(1, every_cycles) == 0
-    roomy = plan.join_len_s >= 2 * minislot_s - 1e-9  # the plan keeps a window: offer it every cycle
+    roomy = (
+        plan.join_len_s >= 2 * minislot_s - 1e-9
+    )  # the plan keeps a window: offer it every cycle
     if minislot_s <= 0 or not (busy or due or roomy):
         return None
     start = plan.join_start_s
@@ -66,7 +75,9 @@ def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplann
         # requests of a fleet switched on together spread over; at 9 of 12 planned, the plan's
         # share gave 4 minislots to 3-5 requests.
         beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s
-        n = max(n, int((plan.cycle_s - beacon_s - plan.contention_s - start) / minislot_s + 1e-9) - 1)
+        n = max(
+            n, int((plan.cycle_s - beacon_s - plan.contention_s - start) / minislot_s + 1e-9) - 1
+        )
     taken = 0.0
     if n < 2:
         # The channel is full: the window comes out of the GCS's slot, and only every few
@@ -75,8 +86,14 @@ def join_window(plan: ChannelPlan, cycle_index: int, joining: list[int], unplann
             return None
         beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s
         n, start, taken = 2, plan.gcs_slot_s - 2 * minislot_s - beacon_s, 2 * minislot_s
-    window = JoinWindow(plan.plan_id, round(start, 3), min(n, MAX_MINISLOTS), minislot_s,
-                        tuple(sorted(joining))[:MAX_JOINED], released)
+    window = JoinWindow(
+        plan.plan_id,
+        round(start, 3),
+        min(n, MAX_MINISLOTS),
+        minislot_s,
+        tuple(sorted(joining))[:MAX_JOINED],
+        released,
+    )
     return JoinOffer(window, taken)
 
 

@@ -49,12 +49,17 @@ def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
             rows.setdefault(p["sysid"], []).append(p)
     out = {}
     for sysid, ps in rows.items():
-        out[sysid] = {k: np.array([p[k] for p in ps], dtype=float) for k in ("t_s", "x_m", "y_m", "sigma_pos_m")}
+        out[sysid] = {
+            k: np.array([p[k] for p in ps], dtype=float)
+            for k in ("t_s", "x_m", "y_m", "sigma_pos_m")
+        }
         out[sysid]["wall_s"] = np.array([p.get("wall_s", np.nan) for p in ps], dtype=float)
         out[sysid]["last"] = ps[-1]
         # The path each state was on (-1: none yet): a survey boat gets a new path when lines move.
         out[sysid]["path_id"] = np.array([_path_id(p) for p in ps], dtype=float)
-        out[sysid]["finished"] = np.array([bool((p.get("mission") or {}).get("finished")) for p in ps])
+        out[sysid]["finished"] = np.array(
+            [bool((p.get("mission") or {}).get("finished")) for p in ps]
+        )
         done = [p["t_s"] for p in ps if (p.get("mission") or {}).get("finished")]
         out[sysid]["finished_t_s"] = float(done[0]) if done else math.nan
     return out
@@ -72,23 +77,37 @@ def load_truth(path: Path) -> dict[int, dict[str, np.ndarray]]:
 
 def _tracks(rows: dict[int, list[tuple[float, float, float]]]) -> dict[int, dict[str, np.ndarray]]:
     """``(t_s, x_m, y_m)`` rows per vessel → arrays ``t_s``, ``x_m``, ``y_m`` per vessel."""
-    return {k: {"t_s": np.array([r[0] for r in v]), "x_m": np.array([r[1] for r in v]),
-                "y_m": np.array([r[2] for r in v])} for k, v in rows.items()}
+    return {
+        k: {
+            "t_s": np.array([r[0] for r in v]),
+            "x_m": np.array([r[1] for r in v]),
+            "y_m": np.array([r[2] for r in v]),
+        }
+        for k, v in rows.items()
+    }
 
 
 def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
     """The raw GNSS positions the GCS received (from its tlog), per vessel: t_s, x_m, y_m."""
-    from dialect.messages import (OCEANO_MESSAGE_IDS, LinkPlan, SampleBatch, Telemetry, Valid, VesselSample,
-                                  from_mavlink)
+    import dialect as mav
+    from dialect.messages import (
+        OCEANO_MESSAGE_IDS,
+        LinkPlan,
+        SampleBatch,
+        Telemetry,
+        Valid,
+        VesselSample,
+        from_mavlink,
+    )
     from dialect.stream import Frame, FrameParser
-
     from gcs.linkplan import DEFAULT_STEPS
     from gcs.tlog import read_tlog
-    from dialect._generated import oceano as mav
 
     rows: dict[int, list[tuple[float, float, float]]] = {}
     parser = FrameParser(datagram=True)
-    steps = DEFAULT_STEPS  # a telemetry frame is read at the steps of the link plan it was sent under
+    steps = (
+        DEFAULT_STEPS  # a telemetry frame is read at the steps of the link plan it was sent under
+    )
     for _, raw in read_tlog(tlog):
         for ev in parser.feed(raw):
             if not isinstance(ev, Frame) or ev.msgid not in OCEANO_MESSAGE_IDS:
@@ -99,15 +118,20 @@ def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
                 value = from_mavlink(ev.message)
             if isinstance(value, LinkPlan):
                 steps = value.step_mult
-            samples = value.samples if isinstance(value, (SampleBatch, Telemetry)) else (
-                (value,) if isinstance(value, VesselSample) else ())
+            samples = (
+                value.samples
+                if isinstance(value, (SampleBatch, Telemetry))
+                else ((value,) if isinstance(value, VesselSample) else ())
+            )
             for smp in samples:
                 if smp.valid & Valid.X and smp.valid & Valid.Y:
                     rows.setdefault(ev.sysid, []).append((smp.t_s, smp.x_m, smp.y_m))
     return _tracks(rows)
 
 
-def load_standard_samples(path: Path, schema: str = SCHEMA_GNSS) -> dict[int, dict[str, np.ndarray]]:
+def load_standard_samples(
+    path: Path, schema: str = SCHEMA_GNSS
+) -> dict[int, dict[str, np.ndarray]]:
     """What standard boats sent, from states.jsonl: their receivers' raw fixes (``oceano.gnss/1``,
     from GPS_RAW_INT) by default, or the positions they reported (``oceano.sample/1``)."""
     rows: dict[int, list[tuple[float, float, float]]] = {}
@@ -124,7 +148,7 @@ def load_standard_samples(path: Path, schema: str = SCHEMA_GNSS) -> dict[int, di
 
 def _rmse(err: np.ndarray) -> float:
     err = err[np.isfinite(err)]
-    return float(np.sqrt(np.mean(err ** 2))) if err.size else math.nan
+    return float(np.sqrt(np.mean(err**2))) if err.size else math.nan
 
 
 def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> np.ndarray:
@@ -134,8 +158,9 @@ def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray])
     return np.hypot(track["x_m"] - tx, track["y_m"] - ty)
 
 
-def mission_cross_track_m(truth: dict[str, np.ndarray], path: dict[str, np.ndarray],
-                          finished_t_s: float = math.nan) -> np.ndarray:
+def mission_cross_track_m(
+    truth: dict[str, np.ndarray], path: dict[str, np.ndarray], finished_t_s: float = math.nan
+) -> np.ndarray:
     """Cross-track error (m) of the true track from the planned path over the whole mission:
     from the boat's first true sample (it lies at the path's start until it holds its first
     window) to ``finished_t_s`` (its own clock, s), when its mission ended. After that the boat
@@ -146,12 +171,16 @@ def mission_cross_track_m(truth: dict[str, np.ndarray], path: dict[str, np.ndarr
     """
     t = np.asarray(truth["t_s"], float)
     keep = t <= finished_t_s if math.isfinite(finished_t_s) else np.ones(t.shape, bool)
-    return cross_track_error(np.asarray(truth["x_m"])[keep], np.asarray(truth["y_m"])[keep],
-                             path["x_m"], path["y_m"])
+    return cross_track_error(
+        np.asarray(truth["x_m"])[keep], np.asarray(truth["y_m"])[keep], path["x_m"], path["y_m"]
+    )
 
 
-def cross_track_by_path_m(truth: dict[str, np.ndarray], paths: dict[int, dict[str, np.ndarray]],
-                          states: dict[str, np.ndarray]) -> np.ndarray:
+def cross_track_by_path_m(
+    truth: dict[str, np.ndarray],
+    paths: dict[int, dict[str, np.ndarray]],
+    states: dict[str, np.ndarray],
+) -> np.ndarray:
     """Cross-track error (m) of the true track, each true sample against the path in force at
     its time, while that path is being followed.
 
@@ -189,7 +218,9 @@ def cross_track_by_path_m(truth: dict[str, np.ndarray], paths: dict[int, dict[st
     return np.concatenate(out) if out else np.zeros(0)
 
 
-def lost_spans(t_s: np.ndarray, interval_s: float | None = None, tolerance: float = 1.5) -> list[tuple[float, float]]:
+def lost_spans(
+    t_s: np.ndarray, interval_s: float | None = None, tolerance: float = 1.5
+) -> list[tuple[float, float]]:
     """Where a boat's samples went missing: ``(start_s, end_s)`` of each gap between consecutive
     samples longer than ``tolerance`` times the boat's own expected interval.
 
@@ -277,19 +308,34 @@ def _read_json(path: Path) -> dict | None:
         return None
 
 
-def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finished",
-              wall_s: float | None = None) -> dict:
+def summarise(
+    cfg: DemoConfig,
+    finished: dict[int, bool],
+    *,
+    ended: str = "finished",
+    wall_s: float | None = None,
+) -> dict:
     """The summary of a run in ``cfg.out``.
 
     ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``, ``terminated``); ``simulated_s``
     is the simulated time the boats actually ran (the longest true track), ``duration_s`` the limit.
     """
-    out: dict = {"boats": {}, "config": {"boats": cfg.boats, "standard_boats": cfg.standard_boats, "loss": cfg.loss,
-                                         "speed": cfg.speed, "seed": cfg.seed, "duration_s": cfg.duration_s}}
+    out: dict = {
+        "boats": {},
+        "config": {
+            "boats": cfg.boats,
+            "standard_boats": cfg.standard_boats,
+            "loss": cfg.loss,
+            "speed": cfg.speed,
+            "seed": cfg.seed,
+            "duration_s": cfg.duration_s,
+        },
+    }
     states, truth, gnss = load_run(cfg)
     # The truth is written when the boats stop; without it, the GCS's states tell nearly as much.
-    ran = ([float(tr["t_s"][-1]) for tr in truth.values() if len(tr["t_s"])]
-           or [float(s["t_s"][-1]) for s in states.values() if len(s["t_s"])])
+    ran = [float(tr["t_s"][-1]) for tr in truth.values() if len(tr["t_s"])] or [
+        float(s["t_s"][-1]) for s in states.values() if len(s["t_s"])
+    ]
     out["ended"] = ended
     out["simulated_s"] = round(max(ran, default=0.0), 1)
     if wall_s is not None:
@@ -303,20 +349,30 @@ def summarise(cfg: DemoConfig, finished: dict[int, bool], *, ended: str = "finis
     gcs_summary = {}
     if (cfg.out / "gcs_summary.json").exists():
         try:
-            gcs_summary = {v["sysid"]: v for v in json.loads((cfg.out / "gcs_summary.json").read_text())["vessels"]}
+            gcs_summary = {
+                v["sysid"]: v
+                for v in json.loads((cfg.out / "gcs_summary.json").read_text())["vessels"]
+            }
         except (json.JSONDecodeError, KeyError):
             pass
     for sysid in cfg.sysids:
-        b: dict = {"finished": bool(finished.get(sysid, False)),
-                   "kind": "standard" if sysid > cfg.boats else "oceano"}
+        b: dict = {
+            "finished": bool(finished.get(sysid, False)),
+            "kind": "standard" if sysid > cfg.boats else "oceano",
+        }
         if sysid in gcs_summary and "uplink" in gcs_summary[sysid]:
             b["uplink"] = gcs_summary[sysid]["uplink"]
-        for key in ("join_s", "sample_age_p99_s"):  # first frame to slot; age of a sample when fused
+        for key in (
+            "join_s",
+            "sample_age_p99_s",
+        ):  # first frame to slot; age of a sample when fused
             if sysid in gcs_summary and key in gcs_summary[sysid]:
                 b[key] = gcs_summary[sysid][key]
         if sysid in sim_boats:
             sb = sim_boats[sysid]
-            b["boat"] = {k: sb[k] for k in ("mission_complete", "frames_out", "frames_in") if k in sb}
+            b["boat"] = {
+                k: sb[k] for k in ("mission_complete", "frames_out", "frames_in") if k in sb
+            }
         s, tr = states.get(sysid), truth.get(sysid)
         if s is not None:
             mission = s["last"].get("mission", {})

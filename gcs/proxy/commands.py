@@ -16,7 +16,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.units import e7_to_deg
 
@@ -42,7 +42,9 @@ class Operate:
     request: dict
     mode: int | None = None
     armed: bool | None = None
-    radio_command: int | None = None  # the uplink COMMAND_LONG whose COMMAND_ACK is the boat's result
+    radio_command: int | None = (
+        None  # the uplink COMMAND_LONG whose COMMAND_ACK is the boat's result
+    )
 
 
 Translation = Answer | Operate
@@ -54,7 +56,11 @@ STATE_VERBS = frozenset({"mode", "arm", "start"})
 def op_name(op: Operate) -> str:
     """A verb as a STATUSTEXT names it (``mode HOLD``, ``arm``, ``disarm``, ``goto``)."""
     r = op.request
-    return f"{r['verb']} {r['mode']}" if "mode" in r else ("disarm" if r.get("armed") is False else str(r["verb"]))
+    return (
+        f"{r['verb']} {r['mode']}"
+        if "mode" in r
+        else ("disarm" if r.get("armed") is False else str(r["verb"]))
+    )
 
 
 def satisfied(v: VesselView, op: Operate, in_flight: list[Operate]) -> bool:
@@ -66,15 +72,20 @@ def satisfied(v: VesselView, op: Operate, in_flight: list[Operate]) -> bool:
         return False
     if op.mode is not None and (v.mode != op.mode or any(o.mode is not None for o in in_flight)):
         return False
-    return op.armed is None or (v.armed == op.armed and not any(o.armed is not None for o in in_flight))
+    return op.armed is None or (
+        v.armed == op.armed and not any(o.armed is not None for o in in_flight)
+    )
 
 
 def _mode(vid: int, custom_mode: int) -> Translation:
     name = MODES.get(int(custom_mode)) if math.isfinite(custom_mode) else None
     if name is None:
         return Answer(mav.MAV_RESULT_DENIED)
-    return Operate({"verb": "mode", "vessel": vid, "mode": name}, mode=int(custom_mode),
-                   radio_command=mav.MAV_CMD_DO_SET_MODE)
+    return Operate(
+        {"verb": "mode", "vessel": vid, "mode": name},
+        mode=int(custom_mode),
+        radio_command=mav.MAV_CMD_DO_SET_MODE,
+    )
 
 
 def set_mode(vid: int, base_mode: int, custom_mode: int) -> Translation:
@@ -86,22 +97,35 @@ def set_mode(vid: int, base_mode: int, custom_mode: int) -> Translation:
 
 def goto(vid: int, lat_deg: float, lon_deg: float, to_local: ToLocal) -> Translation:
     """A guided goto (DO_REPOSITION, or MISSION_ITEM with current=2): a planned path there, in AUTO."""
-    if not (math.isfinite(lat_deg) and math.isfinite(lon_deg) and -90 <= lat_deg <= 90 and -180 <= lon_deg <= 180):
+    if not (
+        math.isfinite(lat_deg)
+        and math.isfinite(lon_deg)
+        and -90 <= lat_deg <= 90
+        and -180 <= lon_deg <= 180
+    ):
         return Answer(mav.MAV_RESULT_DENIED)
     x_m, y_m = to_local(float(lat_deg), float(lon_deg))
-    return Operate({"verb": "goto", "vessel": vid, "point": [x_m, y_m]},
-                   mode=int(RoverMode.AUTO), radio_command=mav.MAV_CMD_DO_SET_MODE)
+    return Operate(
+        {"verb": "goto", "vessel": vid, "point": [x_m, y_m]},
+        mode=int(RoverMode.AUTO),
+        radio_command=mav.MAV_CMD_DO_SET_MODE,
+    )
 
 
-def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, to_local: ToLocal) -> Translation:
+def translate(
+    v: VesselView, command: int, p: tuple[float, ...], is_int: bool, to_local: ToLocal
+) -> Translation:
     """One COMMAND_LONG (``is_int`` False) or COMMAND_INT (params 5, 6 as 1e-7 degrees) to ``v``.
 
     ``to_local(lat_deg, lon_deg) -> (x_m, y_m)``: the fleet's local ENU frame."""
     vid = v.vid
     if command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
         armed = p[0] > 0.5
-        return Operate({"verb": "arm", "vessel": vid, "armed": armed}, armed=armed,
-                       radio_command=mav.MAV_CMD_COMPONENT_ARM_DISARM)
+        return Operate(
+            {"verb": "arm", "vessel": vid, "armed": armed},
+            armed=armed,
+            radio_command=mav.MAV_CMD_COMPONENT_ARM_DISARM,
+        )
     if command == mav.MAV_CMD_DO_SET_MODE:
         return set_mode(vid, int(p[0]), p[1])
     if command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -109,8 +133,12 @@ def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, t
     if command == mav.MAV_CMD_MISSION_START:
         if v.armed:  # "start" is arm, then AUTO: one radio command, not two, when armed already
             return _mode(vid, int(RoverMode.AUTO))
-        return Operate({"verb": "start", "vessel": vid}, mode=int(RoverMode.AUTO), armed=True,
-                       radio_command=mav.MAV_CMD_DO_SET_MODE)
+        return Operate(
+            {"verb": "start", "vessel": vid},
+            mode=int(RoverMode.AUTO),
+            armed=True,
+            radio_command=mav.MAV_CMD_DO_SET_MODE,
+        )
     if command == mav.MAV_CMD_DO_REPOSITION:
         lat, lon = (e7_to_deg(p[4]), e7_to_deg(p[5])) if is_int else (p[4], p[5])
         return goto(vid, lat, lon, to_local)
@@ -130,4 +158,15 @@ def translate(v: VesselView, command: int, p: tuple[float, ...], is_int: bool, t
     return Answer(mav.MAV_RESULT_UNSUPPORTED)
 
 
-__all__ = ["Answer", "MODES", "Operate", "STATE_VERBS", "Translation", "goto", "op_name", "satisfied", "set_mode", "translate"]
+__all__ = [
+    "MODES",
+    "STATE_VERBS",
+    "Answer",
+    "Operate",
+    "Translation",
+    "goto",
+    "op_name",
+    "satisfied",
+    "set_mode",
+    "translate",
+]

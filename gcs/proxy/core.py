@@ -49,12 +49,18 @@ from typing import Protocol
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.services import ftp_nak
 from dialect.stream import REJECTED_KINDS, BadFrame, Encoder, Frame, FrameParser
 from dialect.units import e7_to_deg
-from simulator.vehicle.missions import MISSION_MESSAGES, MissionCleared, MissionItem, MissionServer, MissionStored
+from simulator.vehicle.missions import (
+    MISSION_MESSAGES,
+    MissionCleared,
+    MissionItem,
+    MissionServer,
+    MissionStored,
+)
 from simulator.vehicle.missions import Reply as MissionReply
 
 from ..errors import CommandError
@@ -67,13 +73,22 @@ from .streams import ClientStreams
 from .telemetry import VesselView, build
 
 ACK_TIMEOUT_S = 60.0  # an operated command without the boat's answer this long: FAILED (GCS s)
-PROGRESS_EVERY_S = 0.5  # wall s between IN_PROGRESS repeats (under QGroundControl's 1.2 s ack timeout)
+PROGRESS_EVERY_S = (
+    0.5  # wall s between IN_PROGRESS repeats (under QGroundControl's 1.2 s ack timeout)
+)
 _NAV = mav.MAV_CMD_NAV_WAYPOINT
 _POSITION_IGNORED = 0b111  # SET_POSITION_TARGET_* type_mask: x, y, z not given
 #: Frames of a waypoint the planner takes (MISSION_ITEM_INT carries 1e-7 degrees in any of them).
-_GLOBAL = frozenset({mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-                     mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                     mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
+_GLOBAL = frozenset(
+    {
+        mav.MAV_FRAME_GLOBAL,
+        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+        mav.MAV_FRAME_GLOBAL_INT,
+        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+    }
+)
 
 
 class Fleet(Protocol):
@@ -88,8 +103,11 @@ class Fleet(Protocol):
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]: ...
     def params(self, vid: int) -> tuple[Param, ...]: ...
 
+
 #: Answered ACCEPTED at once, never IN_PROGRESS (SET_MODE by its message id): see the module docstring.
-PROVISIONAL = frozenset({mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_CMD_MISSION_START})
+PROVISIONAL = frozenset(
+    {mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_CMD_MISSION_START}
+)
 
 
 @dataclass(frozen=True)
@@ -134,8 +152,12 @@ class Client:
         enc = self.encoders.get(sysid)
         if enc is None:
             s = self.signing
-            enc = self.encoders[sysid] = Encoder(sysid, mav.MAV_COMP_ID_AUTOPILOT1,
-                                                 signing_key=s.key if s else None, clock=s.clock if s else None)
+            enc = self.encoders[sysid] = Encoder(
+                sysid,
+                mav.MAV_COMP_ID_AUTOPILOT1,
+                signing_key=s.key if s else None,
+                clock=s.clock if s else None,
+            )
         return enc.encode(message)
 
     @property
@@ -158,7 +180,9 @@ class Pending:
     oceano: bool
     mark: int
     deadline_s: float
-    asked: bool = True  # the client asked by a command and waits on a COMMAND_ACK (not a guided item)
+    asked: bool = (
+        True  # the client asked by a command and waits on a COMMAND_ACK (not a guided item)
+    )
     provisional: bool = False  # answered ACCEPTED before the boat's answer (:data:`PROVISIONAL`)
     progress_s: float | None = None  # wall s of the next IN_PROGRESS (None: set at the next tick)
 
@@ -173,8 +197,12 @@ class Session:
     path_id: int | None = None
     reached: int = 0  # nav items reported reached
     held_path_id: int | None = None  # the mission path whose end the GCS answered with HOLD
-    speed_mps: float | None = None  # a DO_CHANGE_SPEED's cruise speed for its mission (None: the limit)
-    client: Hashable = None  # who spoke the mission protocol last (an upload's re-requests go there)
+    speed_mps: float | None = (
+        None  # a DO_CHANGE_SPEED's cruise speed for its mission (None: the limit)
+    )
+    client: Hashable = (
+        None  # who spoke the mission protocol last (an upload's re-requests go there)
+    )
 
 
 @dataclass
@@ -191,13 +219,19 @@ class ProxyStats:
     commands_retried: int = 0  # a client's retry of a command in flight (answered again)
     commands_failed: int = 0  # no answer from the boat in time, or the retries spent
     commands_satisfied: int = 0  # the vessel showed what was asked already: ACCEPTED, nothing sent
-    commands_provisional: int = 0  # mode changes and starts answered ACCEPTED before the boat's answer
-    commands_unconfirmed: int = 0  # of those, the boat refused or never confirmed (a STATUSTEXT said so)
+    commands_provisional: int = (
+        0  # mode changes and starts answered ACCEPTED before the boat's answer
+    )
+    commands_unconfirmed: int = (
+        0  # of those, the boat refused or never confirmed (a STATUSTEXT said so)
+    )
     progress_sent: int = 0  # IN_PROGRESS answers, first, repeated and to retries
     missions_uploaded: int = 0
     missions_refused: int = 0
     missions_held: int = 0  # an uploaded mission ended in AUTO: the GCS switched the boat to HOLD
-    speeds_refused: int = 0  # DO_CHANGE_SPEED over the vessel's limit, or refused by the planner: DENIED
+    speeds_refused: int = (
+        0  # DO_CHANGE_SPEED over the vessel's limit, or refused by the planner: DENIED
+    )
     params_refused: int = 0  # a PARAM_SET refused (read-only, or a value the verb refused)
     params_unknown: int = 0  # a PARAM_SET or PARAM_REQUEST_READ of a parameter not in the table
     ftp_naks: int = 0
@@ -205,14 +239,21 @@ class ProxyStats:
     bad_signatures: int = 0  # signed with another key, replayed, or from the future
 
 
-def _text(sysid_text: str, severity: int = mav.MAV_SEVERITY_WARNING) -> mav.MAVLink_statustext_message:
+def _text(
+    sysid_text: str, severity: int = mav.MAV_SEVERITY_WARNING
+) -> mav.MAVLink_statustext_message:
     return mav.MAVLink_statustext_message(severity, sysid_text[:50].encode("ascii", "replace"))
 
 
 class ProxyCore:
     """See the module docstring. ``fleet`` is the GCS; times are GCS seconds."""
 
-    def __init__(self, fleet: Fleet, ack_timeout_s: float = ACK_TIMEOUT_S, signing: ProxySigning | None = None) -> None:
+    def __init__(
+        self,
+        fleet: Fleet,
+        ack_timeout_s: float = ACK_TIMEOUT_S,
+        signing: ProxySigning | None = None,
+    ) -> None:
         self.fleet = fleet
         self.signing = signing
         self.ack_timeout_s = ack_timeout_s
@@ -224,15 +265,21 @@ class ProxyCore:
         self._boot_s: float | None = None
         #: The endpoint's timestamps, shared by every client (see :class:`ProxySigning`).
         self.verifier = None if signing is None else signing.verifier()
-        self._strangers = FrameParser(datagram=True, verifier=self.verifier)  # keeps nothing between datagrams
+        self._strangers = FrameParser(
+            datagram=True, verifier=self.verifier
+        )  # keeps nothing between datagrams
 
     # ------------------------------------------------------------------ clients
     def add_client(self, key: Hashable, now_s: float, datagram: bool = True) -> Client:
         """A client the shell admitted (see :class:`gcs.proxy.shell.ProxyEndpoint`: who may be one)."""
         c = self.clients.get(key)
         if c is None:
-            c = self.clients[key] = Client(key, FrameParser(datagram=datagram, verifier=self.verifier), now_s,
-                                           signing=self.signing)
+            c = self.clients[key] = Client(
+                key,
+                FrameParser(datagram=datagram, verifier=self.verifier),
+                now_s,
+                signing=self.signing,
+            )
             self.stats.clients_admitted += 1
         return c
 
@@ -285,7 +332,11 @@ class ProxyCore:
                     continue
             try:
                 out += self._message(client, ev, now_s)
-            except (ValueError, TypeError, OverflowError) as exc:  # a field the builders cannot take
+            except (
+                ValueError,
+                TypeError,
+                OverflowError,
+            ) as exc:  # a field the builders cannot take
                 self.stats.bad_frames += 1
                 out.append(self._to(client, next(iter(self._views), 1), _text(f"refused: {exc}")))
         return out
@@ -313,20 +364,27 @@ class ProxyCore:
         if msgid == mav.MAVLINK_MSG_ID_TIMESYNC:
             if m.tc1 != 0:
                 return []  # an answer, not a request
-            return [self._to(client, v.sysid, mav.MAVLink_timesync_message(max(1, int(now_s * 1e9)), m.ts1))
-                    for v in self._views.values()]
+            return [
+                self._to(
+                    client, v.sysid, mav.MAVLink_timesync_message(max(1, int(now_s * 1e9)), m.ts1)
+                )
+                for v in self._views.values()
+            ]
         if msgid == mav.MAVLINK_MSG_ID_PING:
             if m.target_system != 0:
                 return []
-            return [self._to(client, v.sysid, mav.MAVLink_ping_message(m.time_usec, m.seq, *src))
-                    for v in self._views.values()]
+            return [
+                self._to(client, v.sysid, mav.MAVLink_ping_message(m.time_usec, m.seq, *src))
+                for v in self._views.values()
+            ]
         out: list[Datagram] = []
         for v in self._targets(m):
             out += self._for_vessel(client, v, ev, src, now_s)
         return out
 
-    def _for_vessel(self, client: Client, v: VesselView, ev: Frame, src: tuple[int, int],
-                    now_s: float) -> list[Datagram]:
+    def _for_vessel(
+        self, client: Client, v: VesselView, ev: Frame, src: tuple[int, int], now_s: float
+    ) -> list[Datagram]:
         m, msgid = ev.message, ev.msgid
         if msgid == mav.MAVLINK_MSG_ID_COMMAND_LONG:
             p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
@@ -335,10 +393,19 @@ class ProxyCore:
             p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
             return self._command(client, v, m.command, p, True, src, now_s)
         if msgid == mav.MAVLINK_MSG_ID_SET_MODE:
-            return self._operate(client, v, set_mode(v.vid, m.base_mode, m.custom_mode),
-                                 mav.MAVLINK_MSG_ID_SET_MODE, src, now_s)
-        if msgid in (mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-                     mav.MAVLINK_MSG_ID_PARAM_SET):
+            return self._operate(
+                client,
+                v,
+                set_mode(v.vid, m.base_mode, m.custom_mode),
+                mav.MAVLINK_MSG_ID_SET_MODE,
+                src,
+                now_s,
+            )
+        if msgid in (
+            mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+            mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+            mav.MAVLINK_MSG_ID_PARAM_SET,
+        ):
             return self._param(client, v, m, msgid, src, now_s)
         if msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
             return [self._ftp_nak(client, v, m, src)]
@@ -346,36 +413,71 @@ class ProxyCore:
             # A position target in GUIDED (as ArduPilot takes it): a goto; the message has no answer.
             if v.mode == int(RoverMode.GUIDED) and not m.type_mask & _POSITION_IGNORED:
                 t = goto(v.vid, e7_to_deg(m.lat_int), e7_to_deg(m.lon_int), self.fleet.to_local)
-                out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)[1]
-                return out[1:] if isinstance(t, Answer) else out  # a refusal's STATUSTEXT, not its ack
+                out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)[
+                    1
+                ]
+                return (
+                    out[1:] if isinstance(t, Answer) else out
+                )  # a refusal's STATUSTEXT, not its ack
             return []
-        if msgid in (mav.MAVLINK_MSG_ID_MISSION_ITEM_INT, mav.MAVLINK_MSG_ID_MISSION_ITEM) and m.current == 2:
+        if (
+            msgid in (mav.MAVLINK_MSG_ID_MISSION_ITEM_INT, mav.MAVLINK_MSG_ID_MISSION_ITEM)
+            and m.current == 2
+        ):
             return self._guided_item(client, v, m, src, now_s)
         if msgid in MISSION_MESSAGES:
             return self._mission(client, v, m, src, now_s)
         return []
 
     # ------------------------------------------------------------------ commands
-    def _ack(self, client: Client, v: VesselView, command: int, result: int, src: tuple[int, int],
-             progress: int = 0) -> Datagram:
-        return self._to(client, v.sysid, mav.MAVLink_command_ack_message(command, result, progress, 0, *src))
+    def _ack(
+        self,
+        client: Client,
+        v: VesselView,
+        command: int,
+        result: int,
+        src: tuple[int, int],
+        progress: int = 0,
+    ) -> Datagram:
+        return self._to(
+            client, v.sysid, mav.MAVLink_command_ack_message(command, result, progress, 0, *src)
+        )
 
-    def _command(self, client: Client, v: VesselView, command: int, p: tuple, is_int: bool,
-                 src: tuple[int, int], now_s: float) -> list[Datagram]:
+    def _command(
+        self,
+        client: Client,
+        v: VesselView,
+        command: int,
+        p: tuple,
+        is_int: bool,
+        src: tuple[int, int],
+        now_s: float,
+    ) -> list[Datagram]:
         self.stats.commands += 1
         if command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             msgid = int(p[0]) if math.isfinite(p[0]) else -1
             return [self._ack(client, v, command, client.streams.set_interval(msgid, p[1]), src)]
         if command == mav.MAV_CMD_DO_CHANGE_SPEED:
             return self._change_speed(client, v, p, src, now_s)
-        return self._operate(client, v, translate(v, command, p, is_int, self.fleet.to_local), command, src, now_s)
+        return self._operate(
+            client, v, translate(v, command, p, is_int, self.fleet.to_local), command, src, now_s
+        )
 
-    def _operate(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
-                 now_s: float) -> list[Datagram]:
+    def _operate(
+        self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int], now_s: float
+    ) -> list[Datagram]:
         return self._start(client, v, t, answers, src, now_s)[1]
 
-    def _start(self, client: Client, v: VesselView, t, answers: int, src: tuple[int, int],
-               now_s: float, asked: bool = True) -> tuple[int, list[Datagram]]:
+    def _start(
+        self,
+        client: Client,
+        v: VesselView,
+        t,
+        answers: int,
+        src: tuple[int, int],
+        now_s: float,
+        asked: bool = True,
+    ) -> tuple[int, list[Datagram]]:
         """The first answer to a command (its MAV_RESULT) and the messages to send.
 
         ``asked`` False: the client sent no command (a guided item, a position target) and
@@ -397,10 +499,14 @@ class ProxyCore:
             self.stats.commands_retried += 1
             return self._first(client, v, same[0], src)
         others = [q for q in self.pending if q.vid == v.vid]
-        twin = next((q for q in others if q.op.request == t.request), None)  # the same verb in flight
+        twin = next(
+            (q for q in others if q.op.request == t.request), None
+        )  # the same verb in flight
         if twin is None and satisfied(v, t, [q.op for q in others]):
             self.stats.commands_satisfied += 1
-            return mav.MAV_RESULT_ACCEPTED, [self._ack(client, v, answers, mav.MAV_RESULT_ACCEPTED, src)]
+            return mav.MAV_RESULT_ACCEPTED, [
+                self._ack(client, v, answers, mav.MAV_RESULT_ACCEPTED, src)
+            ]
         # A verb in flight (DO_SET_MODE AUTO, then MISSION_START) goes up the radio once: this
         # command waits on the same answer of the boat.
         mark = twin.mark if twin is not None else self.fleet.radio_mark(v.vid)
@@ -409,29 +515,53 @@ class ProxyCore:
                 self.fleet.command(t.request, now_s)
         except CommandError as exc:
             self.stats.commands_refused += 1
-            return mav.MAV_RESULT_DENIED, [self._ack(client, v, answers, mav.MAV_RESULT_DENIED, src),
-                                           self._to(client, v.sysid, _text(str(exc)))]
+            return mav.MAV_RESULT_DENIED, [
+                self._ack(client, v, answers, mav.MAV_RESULT_DENIED, src),
+                self._to(client, v.sysid, _text(str(exc))),
+            ]
         # The same command with other parameters (HOLD, then AUTO) replaces the one in flight.
         self.pending = [q for q in self.pending if (q.client, q.vid, q.answers) != key]
-        q = Pending(client.key, v.vid, v.sysid, answers, src, t, v.kind == "oceano", mark,
-                    now_s + self.ack_timeout_s, asked=asked, provisional=asked and answers in PROVISIONAL)
+        q = Pending(
+            client.key,
+            v.vid,
+            v.sysid,
+            answers,
+            src,
+            t,
+            v.kind == "oceano",
+            mark,
+            now_s + self.ack_timeout_s,
+            asked=asked,
+            provisional=asked and answers in PROVISIONAL,
+        )
         self.pending.append(q)
         if q.provisional:
             self.stats.commands_provisional += 1
         result, out = self._first(client, v, q, src)
         if q.provisional:
-            out.append(self._to(client, v.sysid, _text(f"{op_name(t)}: sent, the boat's answer follows",
-                                                       mav.MAV_SEVERITY_INFO)))
+            out.append(
+                self._to(
+                    client,
+                    v.sysid,
+                    _text(f"{op_name(t)}: sent, the boat's answer follows", mav.MAV_SEVERITY_INFO),
+                )
+            )
         return result, out
 
-    def _first(self, client: Client, v: VesselView, q: Pending, src: tuple[int, int]) -> tuple[int, list[Datagram]]:
+    def _first(
+        self, client: Client, v: VesselView, q: Pending, src: tuple[int, int]
+    ) -> tuple[int, list[Datagram]]:
         """What a command in flight is answered now (first, or again to a retry); see the module docstring."""
         if not q.asked:
             return mav.MAV_RESULT_IN_PROGRESS, []
         if q.provisional:
-            return mav.MAV_RESULT_ACCEPTED, [self._ack(client, v, q.answers, mav.MAV_RESULT_ACCEPTED, src)]
+            return mav.MAV_RESULT_ACCEPTED, [
+                self._ack(client, v, q.answers, mav.MAV_RESULT_ACCEPTED, src)
+            ]
         self.stats.progress_sent += 1
-        return mav.MAV_RESULT_IN_PROGRESS, [self._ack(client, v, q.answers, mav.MAV_RESULT_IN_PROGRESS, src)]
+        return mav.MAV_RESULT_IN_PROGRESS, [
+            self._ack(client, v, q.answers, mav.MAV_RESULT_IN_PROGRESS, src)
+        ]
 
     def _settle(self, now_s: float, wall_s: float) -> list[Datagram]:
         """Final answers of the operated commands whose outcome is known; IN_PROGRESS again for the rest."""
@@ -457,8 +587,13 @@ class ProxyCore:
             if q.provisional:
                 if result != mav.MAV_RESULT_ACCEPTED:
                     self.stats.commands_unconfirmed += 1
-                    out.append(self._to(client, v.sysid, _text(f"{op_name(q.op)} not done: {why}",
-                                                               mav.MAV_SEVERITY_ERROR)))
+                    out.append(
+                        self._to(
+                            client,
+                            v.sysid,
+                            _text(f"{op_name(q.op)} not done: {why}", mav.MAV_SEVERITY_ERROR),
+                        )
+                    )
                 continue
             out.append(self._ack(client, v, q.answers, result, q.src))
             if why is not None and result == mav.MAV_RESULT_FAILED:
@@ -476,16 +611,20 @@ class ProxyCore:
                 return r, None if r == mav.MAV_RESULT_ACCEPTED else f"boat answered {r}"
         else:
             v = self._views.get(q.sysid)
-            if v is not None and (q.op.mode is None or v.mode == q.op.mode) and (
-                    q.op.armed is None or v.armed == q.op.armed):
+            if (
+                v is not None
+                and (q.op.mode is None or v.mode == q.op.mode)
+                and (q.op.armed is None or v.armed == q.op.armed)
+            ):
                 return mav.MAV_RESULT_ACCEPTED, None
         if now_s >= q.deadline_s:
             return mav.MAV_RESULT_FAILED, f"no answer in {self.ack_timeout_s:.0f} s"
         return None
 
     # ------------------------------------------------------------------ parameters
-    def _param(self, client: Client, v: VesselView, m, msgid: int, src: tuple[int, int],
-               now_s: float) -> list[Datagram]:
+    def _param(
+        self, client: Client, v: VesselView, m, msgid: int, src: tuple[int, int], now_s: float
+    ) -> list[Datagram]:
         def set_rates(name: str, value: float) -> tuple[Param, ...]:
             self.fleet.command({"verb": "set_rates", prm.SETTABLE[name]: value}, now_s)
             return self.fleet.params(v.vid)
@@ -496,21 +635,30 @@ class ProxyCore:
         msgs = a.messages if a.why is None else (a.messages[0], _text(a.why), *a.messages[1:])
         return [self._to(client, v.sysid, msg) for msg in msgs]
 
-    def _change_speed(self, client: Client, v: VesselView, p: tuple, src: tuple[int, int],
-                      now_s: float) -> list[Datagram]:
+    def _change_speed(
+        self, client: Client, v: VesselView, p: tuple, src: tuple[int, int], now_s: float
+    ) -> list[Datagram]:
         """DO_CHANGE_SPEED within the vessel's limit (:func:`gcs.proxy.habits.change_speed`): the speed of
         the uploaded mission, re-planned from the boat over the waypoints not yet reached."""
         s, path = self._session(v.vid), self.fleet.path(v.vid)
-        result, why, speed_mps = change_speed(p, prm.value_of(self.fleet.params(v.vid), "CRUISE_SPEED"))
+        result, why, speed_mps = change_speed(
+            p, prm.value_of(self.fleet.params(v.vid), "CRUISE_SPEED")
+        )
         if speed_mps is not None:
             before, s.speed_mps = s.speed_mps, speed_mps
             if s.path_id is not None and path is not None and path[0] == s.path_id and not path[3]:
-                why = self._assign(s, v, [it for it in s.missions.items if it.seq in s.nav_seqs[s.reached:]], now_s)
+                why = self._assign(
+                    s,
+                    v,
+                    [it for it in s.missions.items if it.seq in s.nav_seqs[s.reached :]],
+                    now_s,
+                )
             if why is not None:
                 s.speed_mps, result = before, mav.MAV_RESULT_DENIED
         self.stats.speeds_refused += why is not None
         return [self._ack(client, v, mav.MAV_CMD_DO_CHANGE_SPEED, result, src)] + (
-            [self._to(client, v.sysid, _text(why))] if why is not None else [])
+            [self._to(client, v.sysid, _text(why))] if why is not None else []
+        )
 
     def _ftp_nak(self, client: Client, v: VesselView, m, src: tuple[int, int]) -> Datagram:
         self.stats.ftp_naks += 1
@@ -523,17 +671,29 @@ class ProxyCore:
             s = self.sessions[vid] = Session()
         return s
 
-    def _guided_item(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
+    def _guided_item(
+        self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float
+    ) -> list[Datagram]:
         item = MissionItem.from_mavlink(m)
         t = goto(v.vid, e7_to_deg(item.x), e7_to_deg(item.y), self.fleet.to_local)
         first, out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)
         # ArduPilot answers a guided item with a MISSION_ACK, not a COMMAND_ACK: the pending
         # command's final COMMAND_ACK still follows (clients ignore one they did not ask for).
-        result = mav.MAV_MISSION_ACCEPTED if first == mav.MAV_RESULT_IN_PROGRESS else mav.MAV_MISSION_ERROR
-        notes = out if first == mav.MAV_RESULT_IN_PROGRESS else out[1:]  # a refusal's STATUSTEXT, not its ack
-        return notes + [self._to(client, v.sysid, mav.MAVLink_mission_ack_message(*src, result, m.mission_type))]
+        result = (
+            mav.MAV_MISSION_ACCEPTED
+            if first == mav.MAV_RESULT_IN_PROGRESS
+            else mav.MAV_MISSION_ERROR
+        )
+        notes = (
+            out if first == mav.MAV_RESULT_IN_PROGRESS else out[1:]
+        )  # a refusal's STATUSTEXT, not its ack
+        return notes + [
+            self._to(client, v.sysid, mav.MAVLink_mission_ack_message(*src, result, m.mission_type))
+        ]
 
-    def _mission(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
+    def _mission(
+        self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float
+    ) -> list[Datagram]:
         s = self._session(v.vid)
         before = list(s.missions.items)
         s.client = client.key
@@ -546,7 +706,13 @@ class ProxyCore:
                     s.missions.items = before
                     self.stats.missions_refused += 1
                     out.append(self._to(client, v.sysid, _text(why)))
-                    out.append(self._to(client, v.sysid, mav.MAVLink_mission_ack_message(*src, mav.MAV_MISSION_ERROR)))
+                    out.append(
+                        self._to(
+                            client,
+                            v.sysid,
+                            mav.MAVLink_mission_ack_message(*src, mav.MAV_MISSION_ERROR),
+                        )
+                    )
                     return out
                 self.stats.missions_uploaded += 1
             elif isinstance(ev, MissionCleared):
@@ -555,7 +721,9 @@ class ProxyCore:
                 out.append(self._to(client, v.sysid, ev.message))
         return out
 
-    def _plan_upload(self, s: Session, v: VesselView, items: tuple[MissionItem, ...], now_s: float) -> str | None:
+    def _plan_upload(
+        self, s: Session, v: VesselView, items: tuple[MissionItem, ...], now_s: float
+    ) -> str | None:
         """Give the planner an uploaded mission's waypoints (item 0 is home); the reason if refused."""
         nav = [it for it in items if it.seq >= 1 and it.command == _NAV and it.frame in _GLOBAL]
         if not nav:
@@ -563,7 +731,9 @@ class ProxyCore:
             return None
         return self._assign(s, v, nav, now_s)
 
-    def _assign(self, s: Session, v: VesselView, nav: list[MissionItem], now_s: float) -> str | None:
+    def _assign(
+        self, s: Session, v: VesselView, nav: list[MissionItem], now_s: float
+    ) -> str | None:
         """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if refused."""
         wps = np.array([self.fleet.to_local(e7_to_deg(it.x), e7_to_deg(it.y)) for it in nav])
         request = {"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}
@@ -589,8 +759,13 @@ class ProxyCore:
         _, index, _, finished = path
         ahead = [k for k, mark in enumerate(s.marks) if mark > index]
         k = ahead[0] if ahead and not finished else len(s.marks) - 1
-        return replace(v, mission_total=len(s.missions.items), mission_seq=s.nav_seqs[k],
-                       mission_started=index > 0 or v.mode == int(RoverMode.AUTO), mission_complete=finished)
+        return replace(
+            v,
+            mission_total=len(s.missions.items),
+            mission_seq=s.nav_seqs[k],
+            mission_started=index > 0 or v.mode == int(RoverMode.AUTO),
+            mission_complete=finished,
+        )
 
     def _reached(self, v: VesselView) -> list[int]:
         """Item seqs newly reached by ``v`` (MISSION_ITEM_REACHED)."""
@@ -600,7 +775,9 @@ class ProxyCore:
             return []
         _, index, _, finished = path
         out = []
-        while s.reached < len(s.marks) and (finished or (index > 0 and index >= s.marks[s.reached])):
+        while s.reached < len(s.marks) and (
+            finished or (index > 0 and index >= s.marks[s.reached])
+        ):
             out.append(s.nav_seqs[s.reached])
             s.reached += 1
         return out
@@ -608,8 +785,12 @@ class ProxyCore:
     def _mission_ends(self, modes: dict[int, int | None], now_s: float) -> None:
         """HOLD where an uploaded mission ended in AUTO, as ArduPilot Rover does (MIS_DONE_BEHAVE 0)."""
         for vid, s in self.sessions.items():
-            if vid in modes and ends_in_hold(self.fleet.path(vid), s.path_id, modes[vid], s.held_path_id):
-                s.held_path_id = s.path_id  # once per mission, refused or not: no HOLD sent every tick
+            if vid in modes and ends_in_hold(
+                self.fleet.path(vid), s.path_id, modes[vid], s.held_path_id
+            ):
+                s.held_path_id = (
+                    s.path_id
+                )  # once per mission, refused or not: no HOLD sent every tick
                 try:
                     self.fleet.command({"verb": "hold", "vessel": vid}, now_s)
                     self.stats.missions_held += 1
@@ -645,7 +826,9 @@ class ProxyCore:
                 continue
             due = c.streams.due(now_s)
             for v in self._views.values():
-                if v.lost:  # silent on the endpoint, as the boat is on the radio (see the module docstring)
+                if (
+                    v.lost
+                ):  # silent on the endpoint, as the boat is on the radio (see the module docstring)
                     continue
                 for seq in reached[v.sysid]:
                     out.append(self._to(c, v.sysid, mav.MAVLink_mission_item_reached_message(seq)))

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import struct
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 
 PROTOCOL_VERSION_ID = 300
@@ -35,7 +35,13 @@ class ProtocolVersion(mav.MAVLink_message):
 
     id = PROTOCOL_VERSION_ID
     msgname = "PROTOCOL_VERSION"
-    fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    fieldnames = [
+        "version",
+        "min_version",
+        "max_version",
+        "spec_version_hash",
+        "library_version_hash",
+    ]
     ordered_fieldnames = fieldnames
     fieldtypes = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
     orders = [0, 1, 2, 3, 4]
@@ -51,20 +57,35 @@ class ProtocolVersion(mav.MAVLink_message):
         self.spec_version_hash = self.library_version_hash = bytes(8)
 
     def pack(self, mav_: mav.MAVLink, force_mavlink1: bool = False) -> bytes:
-        payload = self.unpacker.pack(self.version, self.min_version, self.max_version, self.spec_version_hash,
-                                     self.library_version_hash)
+        payload = self.unpacker.pack(
+            self.version,
+            self.min_version,
+            self.max_version,
+            self.spec_version_hash,
+            self.library_version_hash,
+        )
         return self._pack(mav_, self.crc_extra, payload, force_mavlink1=force_mavlink1)
 
 
-def ends_in_hold(path: tuple[int, int, int, bool] | None, mission_path_id: int | None, mode: int | None,
-                 held_path_id: int | None) -> bool:
+def ends_in_hold(
+    path: tuple[int, int, int, bool] | None,
+    mission_path_id: int | None,
+    mode: int | None,
+    held_path_id: int | None,
+) -> bool:
     """Whether the GCS should now put the vessel in HOLD: its uploaded mission's path is finished in AUTO.
 
     ``path`` is ``(path_id, current_index, total, finished)`` of the vessel's path, ``mission_path_id``
     the path the uploaded mission became, ``held_path_id`` the path already ended so (once each: an
     operator who switches back to AUTO at the end is obeyed)."""
-    return (path is not None and mission_path_id is not None and path[0] == mission_path_id and bool(path[3])
-            and mode == int(RoverMode.AUTO) and held_path_id != mission_path_id)
+    return (
+        path is not None
+        and mission_path_id is not None
+        and path[0] == mission_path_id
+        and bool(path[3])
+        and mode == int(RoverMode.AUTO)
+        and held_path_id != mission_path_id
+    )
 
 
 def change_speed(p: tuple[float, ...], limit_mps: float) -> tuple[int, str | None, float | None]:

@@ -32,15 +32,22 @@ TICK_S = 0.05  # wall-rate s between the core's ticks (20 Hz; rates are at most 
 class ProxyEndpoint:
     """One endpoint of ``core``; call :meth:`tick` from the service loop."""
 
-    def __init__(self, url: str, core: ProxyCore, clock: Callable[[], float],
-                 peer_clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        url: str,
+        core: ProxyCore,
+        clock: Callable[[], float],
+        peer_clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.url = url
         self.core = core
         self.clock = clock
         self.peer_clock = peer_clock  # clients beat in wall time, whatever the GCS's time scale
         self.link: Link | None = None
         s = core.signing
-        readers = MAX_UNSIGNED if s is None or s.read_only_unsigned else 0  # signing without readers: no share
+        readers = (
+            MAX_UNSIGNED if s is None or s.read_only_unsigned else 0
+        )  # signing without readers: no share
         self.peers = PeerTable(signed=s is not None, max_unsigned=readers)
         self._refusals_logged = 0
         self._last_tick = -1e9
@@ -76,11 +83,23 @@ class ProxyEndpoint:
                     log.info("MAVLink proxy: client %s:%d", *ev.peer)
                     self.core.add_client(ev.peer, now)
                 elif isinstance(ev, PeerEvicted):
-                    log.info("MAVLink proxy: %s:%d evicted (silent %.1f s) for a newcomer", *ev.peer, ev.silent_s)
+                    log.info(
+                        "MAVLink proxy: %s:%d evicted (silent %.1f s) for a newcomer",
+                        *ev.peer,
+                        ev.silent_s,
+                    )
                     self.core.drop(ev.peer)
-                elif isinstance(ev, PeerRefused) and (heard.frames or heard.rejected) and self._refusals_logged < 10:
+                elif (
+                    isinstance(ev, PeerRefused)
+                    and (heard.frames or heard.rejected)
+                    and self._refusals_logged < 10
+                ):
                     self._refusals_logged += 1  # a few, not one line per scanner's datagram
-                    why = f"{heard.rejected} frames failed the signature check" if heard.rejected else ev.reason
+                    why = (
+                        f"{heard.rejected} frames failed the signature check"
+                        if heard.rejected
+                        else ev.reason
+                    )
                     log.info("MAVLink proxy: %s:%d refused (%s)", *ev.peer, why)
             if key in self.core.clients:
                 self._send(self.core.act(heard, now))
@@ -117,9 +136,13 @@ class ProxyEndpoint:
 
     def status(self) -> dict:
         v = self.core.verifier
-        return {"url": self.url, "clients": len(self.core.clients), **vars(self.core.stats),
-                "peers": {"peers": len(self.peers), **vars(self.peers.stats)},
-                "signing": None if v is None else {"streams": len(v.streams), **v.counts}}
+        return {
+            "url": self.url,
+            "clients": len(self.core.clients),
+            **vars(self.core.stats),
+            "peers": {"peers": len(self.peers), **vars(self.peers.stats)},
+            "signing": None if v is None else {"streams": len(v.streams), **v.counts},
+        }
 
     def close(self) -> None:
         if self.link is not None:

@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.signing import SignatureVerifier
 from dialect.stream import Frame
 
@@ -45,19 +45,40 @@ class ProxySigning:
 
     def verifier(self) -> SignatureVerifier:
         """The endpoint's one verifier (unsigned frames pass it, to be judged by what they ask)."""
-        return SignatureVerifier(self.key, accept_unsigned=True, clock=self.clock,
-                                 replay_window_s=self.replay_window_s, max_lead_s=self.max_lead_s)
+        return SignatureVerifier(
+            self.key,
+            accept_unsigned=True,
+            clock=self.clock,
+            replay_window_s=self.replay_window_s,
+            max_lead_s=self.max_lead_s,
+        )
 
 
 #: What an unsigned client may ask for when ``read_only_unsigned`` (nothing here changes a vessel).
-READ_ONLY_MESSAGES = frozenset({
-    mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM, mav.MAVLINK_MSG_ID_TIMESYNC,
-    mav.MAVLINK_MSG_ID_PING, mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
-    mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ, mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
-    mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT, mav.MAVLINK_MSG_ID_MISSION_REQUEST, mav.MAVLINK_MSG_ID_MISSION_ACK})
-READ_ONLY_COMMANDS = frozenset({
-    mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAV_CMD_GET_HOME_POSITION,
-    mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION})
+READ_ONLY_MESSAGES = frozenset(
+    {
+        mav.MAVLINK_MSG_ID_HEARTBEAT,
+        mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM,
+        mav.MAVLINK_MSG_ID_TIMESYNC,
+        mav.MAVLINK_MSG_ID_PING,
+        mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
+        mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+        mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+        mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+        mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
+        mav.MAVLINK_MSG_ID_MISSION_REQUEST,
+        mav.MAVLINK_MSG_ID_MISSION_ACK,
+    }
+)
+READ_ONLY_COMMANDS = frozenset(
+    {
+        mav.MAV_CMD_REQUEST_MESSAGE,
+        mav.MAV_CMD_SET_MESSAGE_INTERVAL,
+        mav.MAV_CMD_GET_HOME_POSITION,
+        mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+        mav.MAV_CMD_REQUEST_PROTOCOL_VERSION,
+    }
+)
 
 
 def read_only(ev: Frame) -> bool:

@@ -108,14 +108,29 @@ class StandardMission(MissionBook):
         After a failed upload, wait this long (GCS clock) before the next attempt.
     """
 
-    def __init__(self, sysid: int, path_id: int, points: np.ndarray, origin: GeoOrigin, *, window_items: int = 8,
-                 refill_items: int = 2, every: int = 10, max_turn_rad: float = 0.35, retry_s: float = 5.0) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        path_id: int,
+        points: np.ndarray,
+        origin: GeoOrigin,
+        *,
+        window_items: int = 8,
+        refill_items: int = 2,
+        every: int = 10,
+        max_turn_rad: float = 0.35,
+        retry_s: float = 5.0,
+    ) -> None:
         pts = np.asarray(points, float)
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 1:
-            raise StandardError(f"vessel {sysid}: path {path_id} needs points of shape (M, 3), got {pts.shape}")
+            raise StandardError(
+                f"vessel {sysid}: path {path_id} needs points of shape (M, 3), got {pts.shape}"
+            )
         if not 1 <= refill_items < window_items:
-            raise StandardError(f"window_items={window_items}, refill_items={refill_items}: "
-                                "need 1 <= refill_items < window_items")
+            raise StandardError(
+                f"window_items={window_items}, refill_items={refill_items}: "
+                "need 1 <= refill_items < window_items"
+            )
         self.sysid, self.path_id, self.points = sysid, path_id, pts
         self.keep = decimate(pts[:, :2], every, max_turn_rad)
         lat, lon = to_geodetic(pts[self.keep, 0], pts[self.keep, 1], origin)
@@ -144,19 +159,34 @@ class StandardMission(MissionBook):
 
     # -- the MissionUplink face
     @classmethod
-    def plan(cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings) -> StandardMission:
-        return cls(sysid, path_id, points, settings.origin, window_items=settings.standard_window_items,
-                   refill_items=settings.standard_refill_items, every=settings.standard_every)
+    def plan(
+        cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings
+    ) -> StandardMission:
+        return cls(
+            sysid,
+            path_id,
+            points,
+            settings.origin,
+            window_items=settings.standard_window_items,
+            refill_items=settings.standard_refill_items,
+            every=settings.standard_every,
+        )
 
     @classmethod
-    def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> StandardMission:
+    def from_record(
+        cls, sysid: int, record: PathRecord, settings: MissionSettings
+    ) -> StandardMission:
         """Resume a stored path at the waypoint the boat was heading to (its first window is uploaded anew)."""
         m = cls.plan(sysid, record.path_id, record.points, settings)
         m.current_k = int(np.searchsorted(m.keep, record.current_index))
         return m
 
     def details(self) -> dict:
-        return {"mission_items_sent": self.items_sent, "waypoints": self.waypoints, "acks_inferred": self.acks_inferred}
+        return {
+            "mission_items_sent": self.items_sent,
+            "waypoints": self.waypoints,
+            "acks_inferred": self.acks_inferred,
+        }
 
     @property
     def total(self) -> int:
@@ -194,8 +224,13 @@ class StandardMission(MissionBook):
         first = self.current_k
         end = min(first + self.window_items, len(self.keep))
         sl = slice(first, end)
-        self.uploading = Upload(first, self.lat_deg[sl], self.lon_deg[sl], self.points[self.keep[sl], 2],
-                                end == len(self.keep))
+        self.uploading = Upload(
+            first,
+            self.lat_deg[sl],
+            self.lon_deg[sl],
+            self.points[self.keep[sl], 2],
+            end == len(self.keep),
+        )
         self._upload_started = now_s
         self.windows_sent += 1
         self.items_sent += len(self.uploading) + 1
@@ -271,7 +306,12 @@ class StandardMission(MissionBook):
         """MISSION_ITEM_REACHED of item ``seq``; True on a change."""
         self._confirm(seq, reached=True)
         w = self.window
-        if w is None or self.uploading is not None or not 1 <= seq <= len(w) or not self._trusted(seq):
+        if (
+            w is None
+            or self.uploading is not None
+            or not 1 <= seq <= len(w)
+            or not self._trusted(seq)
+        ):
             return False
         before = (self.current_k, self.done)
         self.current_k = max(self.current_k, w.first_k + seq)
@@ -282,10 +322,38 @@ class StandardMission(MissionBook):
 
 def mission_items(up: Upload, home: tuple[float, float]) -> list[tuple]:
     """MISSION_ITEM_INT fields ``(seq, frame, command, current, autocontinue, p1..p4, x, y, z)`` of a window."""
-    items = [(0, MAV_FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, math.nan,
-              deg_to_e7(home[0]), deg_to_e7(home[1]), 0.0)]
+    items = [
+        (
+            0,
+            MAV_FRAME_GLOBAL_INT,
+            MAV_CMD_NAV_WAYPOINT,
+            0,
+            1,
+            0.0,
+            0.0,
+            0.0,
+            math.nan,
+            deg_to_e7(home[0]),
+            deg_to_e7(home[1]),
+            0.0,
+        )
+    ]
     for k in range(len(up)):
         # param2 is the acceptance radius (m); ArduPilot uses WP_RADIUS when it is 0.
-        items.append((k + 1, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_CMD_NAV_WAYPOINT, 1 if k == 0 else 0, 1, 0.0,
-                      2.0, 0.0, math.nan, deg_to_e7(up.lat_deg[k]), deg_to_e7(up.lon_deg[k]), 0.0))
+        items.append(
+            (
+                k + 1,
+                MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                MAV_CMD_NAV_WAYPOINT,
+                1 if k == 0 else 0,
+                1,
+                0.0,
+                2.0,
+                0.0,
+                math.nan,
+                deg_to_e7(up.lat_deg[k]),
+                deg_to_e7(up.lon_deg[k]),
+                0.0,
+            )
+        )
     return items

@@ -30,7 +30,11 @@ from ..errors import SurveyError
 from .book import LINE_STATES, MAX_TRACK_POINTS, SurveyBook
 
 RECORD_SCHEMA = "oceano.survey-state/1"
-SCHEMA_PLAN, SCHEMA_LINES, SCHEMA_COVERAGE = SCHEMA_SURVEY_PLAN, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_COVERAGE
+SCHEMA_PLAN, SCHEMA_LINES, SCHEMA_COVERAGE = (
+    SCHEMA_SURVEY_PLAN,
+    SCHEMA_SURVEY_LINES,
+    SCHEMA_SURVEY_COVERAGE,
+)
 STATE_CODE = {"pending": "p", "running": "r", "partial": "t", "done": "d"}
 MAX_HOLIDAYS = 50
 MAX_LINES = 10_000
@@ -40,15 +44,38 @@ MAX_WKT = 2_000_000
 def to_record(book: SurveyBook) -> dict:
     """The durable record of ``book`` (JSON-ready)."""
     return {
-        "schema": RECORD_SCHEMA, "id": book.survey_id,
-        "area": book.area.wkt, "water": book.water.wkt,
-        "swath_m": book.lines.swath_m, "spacing_m": book.lines.spacing_m, "heading_rad": book.lines.heading_rad,
-        "limits": {k: getattr(book.limits, k) for k in ("speed_mps", "lateral_accel_mps2", "yaw_accel_radps2",
-                                                         "min_speed_mps", "longitudinal_accel_mps2")},
-        "lines": [[lid, *np.round(book.lines.xy_m[i].ravel(), 3).tolist(), float(book.lines.row[i]),
-                   book.book[lid].vessel, book.book[lid].order] for i, lid in enumerate(book.lines.ids)],
+        "schema": RECORD_SCHEMA,
+        "id": book.survey_id,
+        "area": book.area.wkt,
+        "water": book.water.wkt,
+        "swath_m": book.lines.swath_m,
+        "spacing_m": book.lines.spacing_m,
+        "heading_rad": book.lines.heading_rad,
+        "limits": {
+            k: getattr(book.limits, k)
+            for k in (
+                "speed_mps",
+                "lateral_accel_mps2",
+                "yaw_accel_radps2",
+                "min_speed_mps",
+                "longitudinal_accel_mps2",
+            )
+        },
+        "lines": [
+            [
+                lid,
+                *np.round(book.lines.xy_m[i].ravel(), 3).tolist(),
+                float(book.lines.row[i]),
+                book.book[lid].vessel,
+                book.book[lid].order,
+            ]
+            for i, lid in enumerate(book.lines.ids)
+        ],
         "boats": sorted(book.boats),
-        "tracks": {str(v): np.round(np.asarray(t, float), 2).ravel().tolist() for v, t in book.tracks.items()},
+        "tracks": {
+            str(v): np.round(np.asarray(t, float), 2).ravel().tolist()
+            for v, t in book.tracks.items()
+        },
         # each boat's last fused position: a line its owner is still on stays running across a restart
         "positions": {str(v): [round(x, 2), round(y, 2)] for v, (x, y) in book.position.items()},
         "reallocations": book.reallocations,
@@ -61,7 +88,12 @@ def _fail(sid: Any, what: str) -> SurveyError:
 
 def _number(doc: dict, key: str, sid: Any, lo: float, hi: float) -> float:
     x = doc.get(key)
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not lo <= x <= hi:
+    if (
+        isinstance(x, bool)
+        or not isinstance(x, (int, float))
+        or not math.isfinite(x)
+        or not lo <= x <= hi
+    ):
         raise _fail(sid, f"{key} = {x!r}: expected a number in [{lo:g}, {hi:g}]")
     return float(x)
 
@@ -100,12 +132,25 @@ def from_record(doc: Any) -> SurveyBook:
         raise _fail(sid, f"lines: expected 1..{MAX_LINES} lines")
     ids, xy, row, owners = [], [], [], []
     for k, r in enumerate(rows):
-        ok = (isinstance(r, list) and len(r) == 8 and isinstance(r[0], str) and 0 < len(r[0]) <= 40
-              and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in r[1:6])
-              and (r[6] is None or (isinstance(r[6], int) and not isinstance(r[6], bool) and r[6] > 0))
-              and isinstance(r[7], int) and not isinstance(r[7], bool))
+        ok = (
+            isinstance(r, list)
+            and len(r) == 8
+            and isinstance(r[0], str)
+            and 0 < len(r[0]) <= 40
+            and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                for c in r[1:6]
+            )
+            and (
+                r[6] is None or (isinstance(r[6], int) and not isinstance(r[6], bool) and r[6] > 0)
+            )
+            and isinstance(r[7], int)
+            and not isinstance(r[7], bool)
+        )
         if not ok:
-            raise _fail(sid, f"lines[{k}]: expected [id, x0, y0, x1, y1, row, vessel or null, order]")
+            raise _fail(
+                sid, f"lines[{k}]: expected [id, x0, y0, x1, y1, row, vessel or null, order]"
+            )
         ids.append(r[0])
         xy.append(np.reshape(np.asarray(r[1:5], float), (2, 2)))
         row.append(float(r[5]))
@@ -117,16 +162,26 @@ def from_record(doc: Any) -> SurveyBook:
     for lid, (vid, order) in zip(ids, owners):
         book.book[lid].vessel, book.book[lid].order = vid, order
     boats = doc.get("boats", [])
-    if not isinstance(boats, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in boats):
+    if not isinstance(boats, list) or not all(
+        isinstance(v, int) and not isinstance(v, bool) for v in boats
+    ):
         raise _fail(sid, "boats: expected a list of vessel ids")
     book.boats = set(boats)
     tracks = doc.get("tracks", {})
     if not isinstance(tracks, dict):
         raise _fail(sid, "tracks: expected an object vessel id -> [x0, y0, x1, y1, ...]")
     for key, flat in tracks.items():
-        if not (isinstance(key, str) and key.isdigit() and isinstance(flat, list) and len(flat) % 2 == 0
-                and len(flat) <= 2 * MAX_TRACK_POINTS):
-            raise _fail(sid, f"tracks[{key!r}]: expected an even list of at most {2 * MAX_TRACK_POINTS} numbers")
+        if not (
+            isinstance(key, str)
+            and key.isdigit()
+            and isinstance(flat, list)
+            and len(flat) % 2 == 0
+            and len(flat) <= 2 * MAX_TRACK_POINTS
+        ):
+            raise _fail(
+                sid,
+                f"tracks[{key!r}]: expected an even list of at most {2 * MAX_TRACK_POINTS} numbers",
+            )
         arr = np.asarray(flat, float).reshape(-1, 2) if flat else np.empty((0, 2))
         if not np.isfinite(arr).all():
             raise _fail(sid, f"tracks[{key!r}]: not finite")
@@ -135,12 +190,24 @@ def from_record(doc: Any) -> SurveyBook:
     if not isinstance(positions, dict) or len(positions) > len(book.tracks) + len(book.boats):
         raise _fail(sid, "positions: expected an object vessel id -> [x, y], one per boat")
     for key, xy in positions.items():
-        if not (isinstance(key, str) and key.isdigit() and isinstance(xy, list) and len(xy) == 2
-                and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
-                        and abs(c) < 1e6 for c in xy)):
+        if not (
+            isinstance(key, str)
+            and key.isdigit()
+            and isinstance(xy, list)
+            and len(xy) == 2
+            and all(
+                isinstance(c, (int, float))
+                and not isinstance(c, bool)
+                and math.isfinite(c)
+                and abs(c) < 1e6
+                for c in xy
+            )
+        ):
             raise _fail(sid, f"positions[{key!r}]: expected [x, y], finite metres")
         book.position[int(key)] = (float(xy[0]), float(xy[1]))
-    book.reallocations = int(_number(doc, "reallocations", sid, 0, 1e9)) if "reallocations" in doc else 0
+    book.reallocations = (
+        int(_number(doc, "reallocations", sid, 0, 1e9)) if "reallocations" in doc else 0
+    )
     book.update()  # the footprint and every line's state, from the tracks
     return book
 
@@ -149,34 +216,73 @@ def _rings(geom, tol: float) -> list:
     out = []
     for poly in getattr(geom.simplify(tol), "geoms", [geom.simplify(tol)]):
         if isinstance(poly, Polygon) and not poly.is_empty:
-            out.append([np.round(np.asarray(r.coords), 1).ravel().tolist()
-                        for r in (poly.exterior, *poly.interiors)])
+            out.append(
+                [
+                    np.round(np.asarray(r.coords), 1).ravel().tolist()
+                    for r in (poly.exterior, *poly.interiors)
+                ]
+            )
     return out
 
 
 def plan_payload(book: SurveyBook) -> dict:
     """``oceano.survey.plan/1``: the area (rings of x, y pairs flattened, m) and every line."""
-    return {"schema": SCHEMA_PLAN, "survey": book.survey_id, "swath_m": round(book.lines.swath_m, 2),
-            "spacing_m": round(book.lines.spacing_m, 2), "area": _rings(book.area, 1.0),
-            "lines": [[lid, *np.round(book.lines.xy_m[i].ravel(), 1).tolist(), book.book[lid].vessel,
-                       book.book[lid].order] for i, lid in enumerate(book.lines.ids)]}
+    return {
+        "schema": SCHEMA_PLAN,
+        "survey": book.survey_id,
+        "swath_m": round(book.lines.swath_m, 2),
+        "spacing_m": round(book.lines.spacing_m, 2),
+        "area": _rings(book.area, 1.0),
+        "lines": [
+            [
+                lid,
+                *np.round(book.lines.xy_m[i].ravel(), 1).tolist(),
+                book.book[lid].vessel,
+                book.book[lid].order,
+            ]
+            for i, lid in enumerate(book.lines.ids)
+        ],
+    }
 
 
 def lines_payload(book: SurveyBook) -> dict:
     """``oceano.survey.lines/1``: each line's state letter, covered %, owner; the counts."""
-    return {"schema": SCHEMA_LINES, "survey": book.survey_id, "counts": book.counts(),
-            "lines": [[ln.line_id, STATE_CODE[ln.state], round(100 * ln.covered, 1), ln.vessel]
-                      for ln in book.book.values()]}
+    return {
+        "schema": SCHEMA_LINES,
+        "survey": book.survey_id,
+        "counts": book.counts(),
+        "lines": [
+            [ln.line_id, STATE_CODE[ln.state], round(100 * ln.covered, 1), ln.vessel]
+            for ln in book.book.values()
+        ],
+    }
 
 
 def coverage_payload(book: SurveyBook) -> dict:
     """``oceano.survey.coverage/1``: coverage %, counts, the largest holidays (simplified rings)."""
     hol = sorted(book.holidays(), key=lambda g: -g.area)[:MAX_HOLIDAYS]
-    return {"schema": SCHEMA_COVERAGE, "survey": book.survey_id, "coverage_pct": round(100 * book.coverage(), 2),
-            "counts": book.counts(), "complete": book.complete, "boats": sorted(book.boats),
-            "reallocations": book.reallocations,
-            "holidays": [r for g in hol for r in _rings(g, 2.0)]}
+    return {
+        "schema": SCHEMA_COVERAGE,
+        "survey": book.survey_id,
+        "coverage_pct": round(100 * book.coverage(), 2),
+        "counts": book.counts(),
+        "complete": book.complete,
+        "boats": sorted(book.boats),
+        "reallocations": book.reallocations,
+        "holidays": [r for g in hol for r in _rings(g, 2.0)],
+    }
 
 
-__all__ = ["LINE_STATES", "RECORD_SCHEMA", "SCHEMA_COVERAGE", "SCHEMA_LINES", "SCHEMA_PLAN", "STATE_CODE",
-           "coverage_payload", "from_record", "lines_payload", "plan_payload", "to_record"]
+__all__ = [
+    "LINE_STATES",
+    "RECORD_SCHEMA",
+    "SCHEMA_COVERAGE",
+    "SCHEMA_LINES",
+    "SCHEMA_PLAN",
+    "STATE_CODE",
+    "coverage_payload",
+    "from_record",
+    "lines_payload",
+    "plan_payload",
+    "to_record",
+]

@@ -16,8 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from gcs.bus.client import Received
-from gcs.bus.keys import vessel_key
 from gcs.bus.errors import BusKeyError
+from gcs.bus.keys import vessel_key
 from gcs.bus.payloads import SCHEMAS
 from gcs.errors import GcsError
 
@@ -35,17 +35,30 @@ def read_tlog_states(path: str | Path, fleet: str) -> list[tuple[float, Received
     out = []
     try:
         for n, state in enumerate(replay_states(path), 1):
-            out.append((float(state["t_s"]), Received("replay", vessel_key(fleet, state["vessel"], "state"),
-                                                      json.dumps(state).encode(), n)))
+            out.append(
+                (
+                    float(state["t_s"]),
+                    Received(
+                        "replay",
+                        vessel_key(fleet, state["vessel"], "state"),
+                        json.dumps(state).encode(),
+                        n,
+                    ),
+                )
+            )
     except OSError as exc:
         raise ReplayFileError(f"{path}: {exc.strerror or exc}") from exc
-    except ValueError as exc:  # TlogError: a record that is not a frame, or no such log (it names the file)
+    except (
+        ValueError
+    ) as exc:  # TlogError: a record that is not a frame, or no such log (it names the file)
         text = str(exc)
         raise ReplayFileError(text if str(path) in text else f"{path}: {text}") from exc
     return out
 
 
-def read_states(path: str | Path, fleet: str, max_lines: int = 5_000_000) -> list[tuple[float, Received]]:
+def read_states(
+    path: str | Path, fleet: str, max_lines: int = 5_000_000
+) -> list[tuple[float, Received]]:
     """``(t_s, event)`` of every state, path or link record of ``path``, in file order.
 
     Other records (raw GNSS, samples) are skipped; a record without ``t_s`` (a path) takes the
@@ -68,10 +81,15 @@ def read_states(path: str | Path, fleet: str, max_lines: int = 5_000_000) -> lis
                     continue
                 t, vid = record.get("t_s", t_last), record.get("vessel", record.get("sysid"))
                 timed = t is not None or kind != "state"
-                if not (timed and isinstance(vid, int) and not isinstance(vid, bool)) or isinstance(t, bool) \
-                        or not isinstance(t, (int, float, type(None))):
-                    raise ReplayFileError(f"{path}:{n}: a {kind} record needs an integer vessel "
-                                          "(and a state, a numeric t_s)")
+                if (
+                    not (timed and isinstance(vid, int) and not isinstance(vid, bool))
+                    or isinstance(t, bool)
+                    or not isinstance(t, (int, float, type(None)))
+                ):
+                    raise ReplayFileError(
+                        f"{path}:{n}: a {kind} record needs an integer vessel "
+                        "(and a state, a numeric t_s)"
+                    )
                 t_last = None if t is None else float(t)
                 try:
                     key = vessel_key(fleet, vid, kind)
@@ -85,8 +103,13 @@ def read_states(path: str | Path, fleet: str, max_lines: int = 5_000_000) -> lis
     return [(first if t is None else t, event) for t, event in out]
 
 
-async def play(records: list[tuple[float, Received]], speed: float, feed: WebFeed,
-               publish: Callable[[list[Message]], None], loop_forever: bool = False) -> None:
+async def play(
+    records: list[tuple[float, Received]],
+    speed: float,
+    feed: WebFeed,
+    publish: Callable[[list[Message]], None],
+    loop_forever: bool = False,
+) -> None:
     """Feed ``records`` to ``feed`` at ``speed`` times their own clock, publishing the messages."""
     if not speed > 0:
         raise ValueError(f"speed={speed!r}: must be > 0")

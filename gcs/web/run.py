@@ -39,7 +39,9 @@ class WebOptions:
     command_timeout_s: float = 5.0
     token: str | None = None  # the login token (None: a random one, printed in the URL)
     accounts: dict[str, tuple[str, str]] | None = None  # --accounts: {user: (role, password)}
-    allow_hosts: tuple[str, ...] = ()  # --allow-host NAME[:PORT]: Host names besides the listen address
+    allow_hosts: tuple[
+        str, ...
+    ] = ()  # --allow-host NAME[:PORT]: Host names besides the listen address
     anonymous_read: bool = False  # browsers without a login may watch (never command)
 
 
@@ -50,27 +52,42 @@ async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Ev
     from .replay import play, read_states, read_tlog_states
 
     loop = asyncio.get_running_loop()
-    feed = WebFeed(opts.fleet, fence=opts.basemap.fence if opts.basemap else None, stale_after_s=opts.stale_after_s)
+    feed = WebFeed(
+        opts.fleet,
+        fence=opts.basemap.fence if opts.basemap else None,
+        stale_after_s=opts.stale_after_s,
+    )
     fleet = None
     tasks = []
     door = Door(frozenset(), opts.token, opts.accounts, opts.anonymous_read)
-    common = dict(basemap=opts.basemap, max_rate_hz=opts.max_rate_hz, door=door, allow_hosts=opts.allow_hosts)
+    common = dict(
+        basemap=opts.basemap, max_rate_hz=opts.max_rate_hz, door=door, allow_hosts=opts.allow_hosts
+    )
     if opts.replay is not None:
         reader = read_tlog_states if opts.replay.suffix == ".tlog" else read_states
         records = reader(opts.replay, opts.fleet)
         server = WebServer(feed, None, mode="replay", **common)
     else:
         server = WebServer(feed, None, mode="live", **common)
-        fleet = ZenohFleet(opts.bus, feed, server, loop, query_timeout_s=opts.query_timeout_s,
-                           command_timeout_s=opts.command_timeout_s)
+        fleet = ZenohFleet(
+            opts.bus,
+            feed,
+            server,
+            loop,
+            query_timeout_s=opts.query_timeout_s,
+            command_timeout_s=opts.command_timeout_s,
+        )
         server.commander = fleet.command
     try:
         if fleet is not None:
             await loop.run_in_executor(None, fleet.open)
         host, port = await server.start(opts.host, opts.port)
         if opts.replay is not None:
-            tasks.append(asyncio.ensure_future(play(records, opts.replay_speed, feed, server.publish,
-                                                    opts.replay_loop)))
+            tasks.append(
+                asyncio.ensure_future(
+                    play(records, opts.replay_speed, feed, server.publish, opts.replay_loop)
+                )
+            )
         ready(f"http://{browser_host(host, port)}/?token={quote(door.token, safe='')}")
         await stop.wait()
     finally:

@@ -75,11 +75,34 @@ Commander = Callable[[dict], Awaitable[dict]]
 class _Client:
     """One browser: its socket, outbox, wake-up and counters."""
 
-    __slots__ = ("ws", "outbox", "wake", "in_flight", "frames", "messages", "task", "sending_since",
-                 "address", "session", "sid", "login", "can_command", "serial")
+    __slots__ = (
+        "address",
+        "can_command",
+        "frames",
+        "in_flight",
+        "login",
+        "messages",
+        "outbox",
+        "sending_since",
+        "serial",
+        "session",
+        "sid",
+        "task",
+        "wake",
+        "ws",
+    )
 
-    def __init__(self, ws: web.WebSocketResponse, outbox: Outbox, address: str, session: Session | None,
-                 sid: str | None, login: str | None, can_command: bool, serial: int) -> None:
+    def __init__(
+        self,
+        ws: web.WebSocketResponse,
+        outbox: Outbox,
+        address: str,
+        session: Session | None,
+        sid: str | None,
+        login: str | None,
+        can_command: bool,
+        serial: int,
+    ) -> None:
         self.ws = ws
         self.outbox = outbox
         #: The client's IP address; the login it came with (None: anonymous) and that login's cookie
@@ -124,9 +147,16 @@ class WebServer:
         ``NAME[:PORT]`` a request's Host may carry besides the listen address (``--allow-host``).
     """
 
-    def __init__(self, feed: WebFeed, commander: Commander | None, basemap: BaseMap | None = None,
-                 max_rate_hz: float = 20.0, mode: str = "live", door: Door | None = None,
-                 allow_hosts: Iterable[str] = ()) -> None:
+    def __init__(
+        self,
+        feed: WebFeed,
+        commander: Commander | None,
+        basemap: BaseMap | None = None,
+        max_rate_hz: float = 20.0,
+        mode: str = "live",
+        door: Door | None = None,
+        allow_hosts: Iterable[str] = (),
+    ) -> None:
         if not max_rate_hz > 0:
             raise ValueError(f"max_rate_hz={max_rate_hz!r}: must be > 0")
         self.feed = feed
@@ -140,12 +170,20 @@ class WebServer:
         self.counts: Counter[str] = Counter()
         self.door = door if door is not None else Door(frozenset())
         self.allow_hosts = tuple(allow_hosts)
-        self.gate = Gate(self.door, self.counts, lambda: self._asset("login.html"), self._logged_out)
+        self.gate = Gate(
+            self.door, self.counts, lambda: self._asset("login.html"), self._logged_out
+        )
         self.app = web.Application(client_max_size=MAX_BODY_BYTES)
         self.gate.install(self.app)
-        self.app.add_routes([web.get("/", self._page), web.get("/static/{name}", self._static),
-                             web.get("/ws", self._socket), web.get("/stats", self._stats),
-                             web.get("/favicon.ico", self._no_icon)])
+        self.app.add_routes(
+            [
+                web.get("/", self._page),
+                web.get("/static/{name}", self._static),
+                web.get("/ws", self._socket),
+                web.get("/stats", self._stats),
+                web.get("/favicon.ico", self._no_icon),
+            ]
+        )
         self._runner: web.AppRunner | None = None
         self._static_cache: dict[str, bytes] = {}
 
@@ -183,7 +221,9 @@ class WebServer:
     def _asset(self, name: str) -> bytes:
         data = self._static_cache.get(name)
         if data is None:
-            data = self._static_cache[name] = resources.files(__package__).joinpath("static", name).read_bytes()
+            data = self._static_cache[name] = (
+                resources.files(__package__).joinpath("static", name).read_bytes()
+            )
         return data
 
     async def _page(self, request: web.Request) -> web.StreamResponse:
@@ -191,13 +231,17 @@ class WebServer:
             return self.gate.token_login(request)
         if self.gate.principal(request) is None and not self.door.anonymous_read:
             return self.gate.page()
-        return web.Response(body=self._asset("index.html"), content_type="text/html", charset="utf-8")
+        return web.Response(
+            body=self._asset("index.html"), content_type="text/html", charset="utf-8"
+        )
 
     async def _static(self, request: web.Request) -> web.Response:
         name = request.match_info["name"]
         if name not in _STATIC:
             raise web.HTTPNotFound()
-        return web.Response(body=self._asset(name), content_type=_TYPES[name.rsplit(".", 1)[1]], charset="utf-8")
+        return web.Response(
+            body=self._asset(name), content_type=_TYPES[name.rsplit(".", 1)[1]], charset="utf-8"
+        )
 
     async def _no_icon(self, request: web.Request) -> web.Response:
         return web.Response(status=204)
@@ -211,13 +255,19 @@ class WebServer:
         """Counters: browsers, frames, coalesced and dropped messages, refused input, commands."""
         clients = list(self.clients)
         now = asyncio.get_running_loop().time()
-        return {**dict(self.counts), "clients": len(clients),
-                "pending": sum(len(c.outbox) for c in clients),
-                "max_pending": max((len(c.outbox) for c in clients), default=0),
-                #: Browsers whose socket has not taken a frame for over a second.
-                "stalled": sum(c.sending_since is not None and now - c.sending_since > 1.0 for c in clients),
-                "coalesced": self.counts["coalesced"] + sum(c.outbox.coalesced for c in clients),
-                "vessels": len(self.feed.view.vessels), "can_command": self.feed.can_command}
+        return {
+            **dict(self.counts),
+            "clients": len(clients),
+            "pending": sum(len(c.outbox) for c in clients),
+            "max_pending": max((len(c.outbox) for c in clients), default=0),
+            #: Browsers whose socket has not taken a frame for over a second.
+            "stalled": sum(
+                c.sending_since is not None and now - c.sending_since > 1.0 for c in clients
+            ),
+            "coalesced": self.counts["coalesced"] + sum(c.outbox.coalesced for c in clients),
+            "vessels": len(self.feed.view.vessels),
+            "can_command": self.feed.can_command,
+        }
 
     def _logged_out(self, sid: str) -> None:
         """A login's cookie was logged out: its sockets are closed (its page then asks for a login)."""
@@ -232,20 +282,28 @@ class WebServer:
             anonymous = [c for c in everyone if c.login is None]
             if sum(c.address == address for c in anonymous) >= MAX_ANONYMOUS_PER_ADDRESS:
                 self.counts["refused_address"] += 1
-                raise web.HTTPTooManyRequests(text=f"{MAX_ANONYMOUS_PER_ADDRESS} anonymous browsers of this "
-                                                   "address are connected already")
+                raise web.HTTPTooManyRequests(
+                    text=f"{MAX_ANONYMOUS_PER_ADDRESS} anonymous browsers of this "
+                    "address are connected already"
+                )
             if len(anonymous) >= MAX_ANONYMOUS or len(everyone) >= MAX_CLIENTS:
                 self.counts["refused_clients"] += 1
-                raise web.HTTPServiceUnavailable(text="no room for another anonymous browser: log in")
+                raise web.HTTPServiceUnavailable(
+                    text="no room for another anonymous browser: log in"
+                )
             return
         if sum(c.login == login for c in everyone) >= MAX_PER_SESSION:
             self.counts["refused_session"] += 1
-            raise web.HTTPTooManyRequests(text=f"{MAX_PER_SESSION} sockets of this login are open already")
+            raise web.HTTPTooManyRequests(
+                text=f"{MAX_PER_SESSION} sockets of this login are open already"
+            )
         if len(everyone) >= MAX_CLIENTS:
             anonymous = [c for c in self.clients if c.login is None]
             if not anonymous:
                 self.counts["refused_clients"] += 1
-                raise web.HTTPServiceUnavailable(text=f"{MAX_CLIENTS} logged-in browsers are connected already")
+                raise web.HTTPServiceUnavailable(
+                    text=f"{MAX_CLIENTS} logged-in browsers are connected already"
+                )
             oldest = min(anonymous, key=lambda c: c.serial)
             self.clients.discard(oldest)
             asyncio.ensure_future(oldest.ws.close(message=b"room made for a logged-in browser"))
@@ -273,12 +331,17 @@ class WebServer:
         sock = request.transport.get_extra_info("socket") if request.transport is not None else None
         if sock is not None:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
-        hello = {"t": "hello", "fleet": self.feed.fleet, "mode": self.mode, "server_utc": utc_text(time.time()),
-                 "map": None if self.basemap is None else self.basemap.to_json(),
-                 "verbs": list(WEB_VERBS) if can_command else [],
-                 "user": None if session is None else session.user,
-                 "role": "operator" if can_command else "reader",
-                 "max_rate_hz": 1.0 / self.period_s}
+        hello = {
+            "t": "hello",
+            "fleet": self.feed.fleet,
+            "mode": self.mode,
+            "server_utc": utc_text(time.time()),
+            "map": None if self.basemap is None else self.basemap.to_json(),
+            "verbs": list(WEB_VERBS) if can_command else [],
+            "user": None if session is None else session.user,
+            "role": "operator" if can_command else "reader",
+            "max_rate_hz": 1.0 / self.period_s,
+        }
         # Joined before the snapshot is taken (no await in between): what is published while
         # the snapshot is on its way waits in the outbox, and is newer.
         self.clients.add(client)
@@ -314,7 +377,9 @@ class WebServer:
                     await asyncio.sleep(wait)  # the throttle: updates meanwhile coalesce
                 client.wake.clear()
                 batch = client.outbox.take()
-                if client.outbox.take_resync():  # its keyed messages were dropped: the whole fleet again
+                if (
+                    client.outbox.take_resync()
+                ):  # its keyed messages were dropped: the whole fleet again
                     batch += self.feed.snapshot()
                     self.counts["resyncs"] += 1
                 if not batch:
@@ -336,8 +401,17 @@ class WebServer:
     def _refuse(self, client: _Client, reason: str, cid, text: str) -> None:
         self.counts[f"refused_{reason}"] += 1
         if cid is not None:
-            client.put(None, {"t": "reply", "id": cid, "envelope": {
-                "ok": False, "error": {"type": "WebInputRefused", "message": text}}})
+            client.put(
+                None,
+                {
+                    "t": "reply",
+                    "id": cid,
+                    "envelope": {
+                        "ok": False,
+                        "error": {"type": "WebInputRefused", "message": text},
+                    },
+                },
+            )
 
     def _on_input(self, client: _Client, text: str) -> None:
         try:
@@ -352,17 +426,25 @@ class WebServer:
         if self.commander is None:
             return self._refuse(client, "replay", cid, "a replay takes no commands")
         if not client.can_command:
-            return self._refuse(client, "read_only", cid, "this browser's login may watch, not command")
+            return self._refuse(
+                client, "read_only", cid, "this browser's login may watch, not command"
+            )
         if not self.door.holds(client.session, client.sid):
             self._refuse(client, "login_ended", cid, "this browser's login has ended: log in again")
             asyncio.ensure_future(client.ws.close(message=b"login ended"))
             return
         verb = msg.get("verb")
         if verb not in WEB_VERBS:
-            return self._refuse(client, "verb", cid, f"verb={str(verb)[:40]!r}: must be one of {WEB_VERBS}")
+            return self._refuse(
+                client, "verb", cid, f"verb={str(verb)[:40]!r}: must be one of {WEB_VERBS}"
+            )
         if client.in_flight >= MAX_IN_FLIGHT:
-            return self._refuse(client, "in_flight", cid,
-                                f"{MAX_IN_FLIGHT} commands of this browser are still unanswered")
+            return self._refuse(
+                client,
+                "in_flight",
+                cid,
+                f"{MAX_IN_FLIGHT} commands of this browser are still unanswered",
+            )
         payload = {"verb": verb, **{k: msg[k] for k in WEB_ARGS if k in msg}}
         client.in_flight += 1
         self.counts["commands"] += 1
@@ -371,19 +453,38 @@ class WebServer:
     async def _command(self, client: _Client, cid: int, payload: dict) -> None:
         try:
             envelope = await self.commander(payload)
-        except Exception as exc:  # the commander's own failure is this command's reply, never silence
+        except (
+            Exception
+        ) as exc:  # the commander's own failure is this command's reply, never silence
             self.counts[f"command_error:{type(exc).__name__}"] += 1
             envelope = error_envelope(exc)
         finally:
             client.in_flight -= 1
         vessel = payload.get("vessel")
         vessel = vessel if isinstance(vessel, int) and not isinstance(vessel, bool) else None
-        client.put(None, {"t": "reply", "id": cid, "verb": payload["verb"], "vessel": vessel,
-                          "envelope": envelope, "utc": utc_text(time.time())})
+        client.put(
+            None,
+            {
+                "t": "reply",
+                "id": cid,
+                "verb": payload["verb"],
+                "vessel": vessel,
+                "envelope": envelope,
+                "utc": utc_text(time.time()),
+            },
+        )
         if not envelope.get("ok"):
             self.counts["commands_failed"] += 1
             error = envelope.get("error") or {}
             target = f" to vessel {vessel}" if vessel is not None else ""
-            self.publish([self.feed.alert("warn", f"command {payload['verb']}{target} refused: "
-                                          f"{error.get('type', '?')}: {str(error.get('message', ''))[:300]}",
-                                          time.time(), vessel)])
+            self.publish(
+                [
+                    self.feed.alert(
+                        "warn",
+                        f"command {payload['verb']}{target} refused: "
+                        f"{error.get('type', '?')}: {str(error.get('message', ''))[:300]}",
+                        time.time(),
+                        vessel,
+                    )
+                ]
+            )

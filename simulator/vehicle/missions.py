@@ -17,25 +17,41 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from dialect.units import DEG_PER_E7, deg_to_e7
 
-_GLOBAL_FRAMES = frozenset({
-    mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_INT,
-    mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-    mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
-_INT_FRAMES = {mav.MAV_FRAME_GLOBAL: mav.MAV_FRAME_GLOBAL_INT,
-               mav.MAV_FRAME_GLOBAL_RELATIVE_ALT: mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-               mav.MAV_FRAME_GLOBAL_TERRAIN_ALT: mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+_GLOBAL_FRAMES = frozenset(
+    {
+        mav.MAV_FRAME_GLOBAL,
+        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        mav.MAV_FRAME_GLOBAL_INT,
+        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+    }
+)
+_INT_FRAMES = {
+    mav.MAV_FRAME_GLOBAL: mav.MAV_FRAME_GLOBAL_INT,
+    mav.MAV_FRAME_GLOBAL_RELATIVE_ALT: mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    mav.MAV_FRAME_GLOBAL_TERRAIN_ALT: mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+}
 _FLOAT_FRAMES = {v: k for k, v in _INT_FRAMES.items()}
 
 #: The messages :meth:`MissionServer.receive` takes.
-MISSION_MESSAGES = frozenset({
-    mav.MAVLINK_MSG_ID_MISSION_COUNT, mav.MAVLINK_MSG_ID_MISSION_ITEM_INT, mav.MAVLINK_MSG_ID_MISSION_ITEM,
-    mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST, mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
-    mav.MAVLINK_MSG_ID_MISSION_REQUEST, mav.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
-    mav.MAVLINK_MSG_ID_MISSION_SET_CURRENT, mav.MAVLINK_MSG_ID_MISSION_ACK})
+MISSION_MESSAGES = frozenset(
+    {
+        mav.MAVLINK_MSG_ID_MISSION_COUNT,
+        mav.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+        mav.MAVLINK_MSG_ID_MISSION_ITEM,
+        mav.MAVLINK_MSG_ID_MISSION_REQUEST_LIST,
+        mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
+        mav.MAVLINK_MSG_ID_MISSION_REQUEST,
+        mav.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
+        mav.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
+        mav.MAVLINK_MSG_ID_MISSION_ACK,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -55,19 +71,48 @@ class MissionItem:
     y: int
     z: float
 
-    def to_mavlink(self, target_system: int, target_component: int) -> mav.MAVLink_mission_item_int_message:
+    def to_mavlink(
+        self, target_system: int, target_component: int
+    ) -> mav.MAVLink_mission_item_int_message:
         return mav.MAVLink_mission_item_int_message(
-            target_system, target_component, self.seq, self.frame, self.command, self.current,
-            self.autocontinue, self.param1, self.param2, self.param3, self.param4, self.x, self.y,
-            self.z, mav.MAV_MISSION_TYPE_MISSION)
+            target_system,
+            target_component,
+            self.seq,
+            self.frame,
+            self.command,
+            self.current,
+            self.autocontinue,
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x,
+            self.y,
+            self.z,
+            mav.MAV_MISSION_TYPE_MISSION,
+        )
 
-    def to_mavlink_float(self, target_system: int, target_component: int) -> mav.MAVLink_mission_item_message:
+    def to_mavlink_float(
+        self, target_system: int, target_component: int
+    ) -> mav.MAVLink_mission_item_message:
         """As the deprecated MISSION_ITEM (float degrees, or metres ×1e-4 for local frames)."""
         scale = DEG_PER_E7 if self.frame in _GLOBAL_FRAMES else 1e-4
         return mav.MAVLink_mission_item_message(
-            target_system, target_component, self.seq, _FLOAT_FRAMES.get(self.frame, self.frame), self.command,
-            self.current, self.autocontinue, self.param1, self.param2, self.param3, self.param4,
-            self.x * scale, self.y * scale, self.z)
+            target_system,
+            target_component,
+            self.seq,
+            _FLOAT_FRAMES.get(self.frame, self.frame),
+            self.command,
+            self.current,
+            self.autocontinue,
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x * scale,
+            self.y * scale,
+            self.z,
+        )
 
     @classmethod
     def from_mavlink(cls, m) -> MissionItem:
@@ -76,28 +121,82 @@ class MissionItem:
             glob = m.frame in _GLOBAL_FRAMES
             x = deg_to_e7(m.x) if glob else int(round(m.x * 1e4))
             y = deg_to_e7(m.y) if glob else int(round(m.y * 1e4))
-            return cls(m.seq, frame, m.command, m.current, m.autocontinue, m.param1, m.param2,
-                       m.param3, m.param4, x, y, m.z)
-        return cls(m.seq, m.frame, m.command, m.current, m.autocontinue, m.param1, m.param2,
-                   m.param3, m.param4, m.x, m.y, m.z)
+            return cls(
+                m.seq,
+                frame,
+                m.command,
+                m.current,
+                m.autocontinue,
+                m.param1,
+                m.param2,
+                m.param3,
+                m.param4,
+                x,
+                y,
+                m.z,
+            )
+        return cls(
+            m.seq,
+            m.frame,
+            m.command,
+            m.current,
+            m.autocontinue,
+            m.param1,
+            m.param2,
+            m.param3,
+            m.param4,
+            m.x,
+            m.y,
+            m.z,
+        )
 
     def refusal(self) -> int | None:
         """The MAV_MISSION_RESULT that refuses this item, or None when the boat can fly it."""
         if self.command == mav.MAV_CMD_NAV_WAYPOINT:
             if self.frame not in _GLOBAL_FRAMES:
                 return mav.MAV_MISSION_UNSUPPORTED_FRAME
-            if not (-900_000_000 <= self.x <= 900_000_000 and -1_800_000_000 <= self.y <= 1_800_000_000):
+            if not (
+                -900_000_000 <= self.x <= 900_000_000 and -1_800_000_000 <= self.y <= 1_800_000_000
+            ):
                 return mav.MAV_MISSION_INVALID_PARAM5_X
         return None
 
 
 def waypoint_items(home: tuple[float, float], lat_deg, lon_deg) -> list[MissionItem]:
     """A mission of NAV_WAYPOINT items: item 0 at ``home`` (lat, lon deg), then one per waypoint."""
-    items = [MissionItem(0, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
-                         deg_to_e7(home[0]), deg_to_e7(home[1]), 0.0)]
+    items = [
+        MissionItem(
+            0,
+            mav.MAV_FRAME_GLOBAL_INT,
+            mav.MAV_CMD_NAV_WAYPOINT,
+            0,
+            1,
+            0,
+            0,
+            0,
+            0,
+            deg_to_e7(home[0]),
+            deg_to_e7(home[1]),
+            0.0,
+        )
+    ]
     for k, (la, lo) in enumerate(zip(np.atleast_1d(lat_deg), np.atleast_1d(lon_deg)), start=1):
-        items.append(MissionItem(k, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1,
-                                 0, 0, 0, 0, deg_to_e7(la), deg_to_e7(lo), 0.0))
+        items.append(
+            MissionItem(
+                k,
+                mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                mav.MAV_CMD_NAV_WAYPOINT,
+                0,
+                1,
+                0,
+                0,
+                0,
+                0,
+                deg_to_e7(la),
+                deg_to_e7(lo),
+                0.0,
+            )
+        )
     return items
 
 
@@ -212,10 +311,18 @@ class MissionServer:
         up.retries += 1
         return [self._request(up, now_s)]
 
-    def _on_count(self, count: int, mtype: int, sysid: int, compid: int, now_s: float) -> list[MissionEvent]:
+    def _on_count(
+        self, count: int, mtype: int, sysid: int, compid: int, now_s: float
+    ) -> list[MissionEvent]:
         if mtype != mav.MAV_MISSION_TYPE_MISSION:
-            return [_ack(sysid, compid, mav.MAV_MISSION_ACCEPTED if count == 0 else mav.MAV_MISSION_UNSUPPORTED,
-                         mtype)]
+            return [
+                _ack(
+                    sysid,
+                    compid,
+                    mav.MAV_MISSION_ACCEPTED if count == 0 else mav.MAV_MISSION_UNSUPPORTED,
+                    mtype,
+                )
+            ]
         if count == 0:
             self.clear()
             return [MissionCleared(), _ack(sysid, compid, mav.MAV_MISSION_ACCEPTED)]
@@ -246,12 +353,14 @@ class MissionServer:
         return Reply(mav.MAVLink_mission_request_int_message(up.sysid, up.compid, len(up.items)))
 
 
-
-def mission_current_message(n_items: int, current: int, complete: bool, running: bool,
-                            mode: RoverMode) -> mav.MAVLink_mission_current_message:
+def mission_current_message(
+    n_items: int, current: int, complete: bool, running: bool, mode: RoverMode
+) -> mav.MAVLink_mission_current_message:
     """MISSION_CURRENT for a mission of ``n_items`` (item 0 is home); ``running``: it has been started."""
     if n_items <= 1:
-        return mav.MAVLink_mission_current_message(0, 65535 if n_items == 0 else 0, mav.MISSION_STATE_NO_MISSION, 0)
+        return mav.MAVLink_mission_current_message(
+            0, 65535 if n_items == 0 else 0, mav.MISSION_STATE_NO_MISSION, 0
+        )
     if complete:
         state = mav.MISSION_STATE_COMPLETE
     elif running:
@@ -261,5 +370,17 @@ def mission_current_message(n_items: int, current: int, complete: bool, running:
     in_auto = 1 if mode == RoverMode.AUTO else 2
     return mav.MAVLink_mission_current_message(current, n_items - 1, state, in_auto)
 
-__all__ = ["CurrentRequested", "MISSION_MESSAGES", "MissionCleared", "MissionEvent", "MissionItem",
-           "MissionServer", "MissionStored", "Reply", "Upload", "mission_current_message", "waypoint_items"]
+
+__all__ = [
+    "MISSION_MESSAGES",
+    "CurrentRequested",
+    "MissionCleared",
+    "MissionEvent",
+    "MissionItem",
+    "MissionServer",
+    "MissionStored",
+    "Reply",
+    "Upload",
+    "mission_current_message",
+    "waypoint_items",
+]

@@ -18,9 +18,11 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect import telemetry_codec as tc
-from dialect.messages import Origin, PathAck, Result, Telemetry as TelemetryFrame, VesselSample, WINDOW_LAST, split_batches
+from dialect.angles import wrap_angle
+from dialect.messages import WINDOW_LAST, Origin, PathAck, Result, VesselSample, split_batches
+from dialect.messages import Telemetry as TelemetryFrame
 from dialect.modes import RoverMode
 from dialect.stream import Frame
 from dialect.units import compass_cdeg, deg_to_e7, enu_from_compass
@@ -61,21 +63,33 @@ ARDUPILOT_INTERVALS_S = {
 }
 #: Messages MAV_CMD_REQUEST_MESSAGE can ask for (besides the streams).
 REQUESTABLE = frozenset(STANDARD_STREAMS) | {
-    mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-    mav.MAVLINK_MSG_ID_HOME_POSITION, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN}
+    mav.MAVLINK_MSG_ID_HEARTBEAT,
+    mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    mav.MAVLINK_MSG_ID_HOME_POSITION,
+    mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+}
 
 #: Longest a reported position is carried on from the navigation estimate's time (s).
 MAX_LEAD_S = 1.0
 
 #: SYS_STATUS sensors, present, enabled and healthy. The geofence and AHRS bits are there as on
 #: ArduPilot: a ground station reads a fence present and enabled but not healthy as a breach.
-_SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-            | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_GPS
-            | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-            | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mav.MAV_SYS_STATUS_GEOFENCE
-            | mav.MAV_SYS_STATUS_AHRS)
+_SENSORS = (
+    mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mav.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mav.MAV_SYS_STATUS_SENSOR_GPS
+    | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mav.MAV_SYS_STATUS_GEOFENCE
+    | mav.MAV_SYS_STATUS_AHRS
+)
 
-def heartbeat_message(mode: RoverMode, armed: bool, failsafe: bool) -> mav.MAVLink_heartbeat_message:
+
+def heartbeat_message(
+    mode: RoverMode, armed: bool, failsafe: bool
+) -> mav.MAVLink_heartbeat_message:
     """HEARTBEAT of an ArduPilot Rover boat in ``mode``."""
     base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if mode in MANUAL_MODES:
@@ -90,8 +104,9 @@ def heartbeat_message(mode: RoverMode, armed: bool, failsafe: bool) -> mav.MAVLi
         status = mav.MAV_STATE_CRITICAL
     else:
         status = mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY
-    return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                         base, int(mode), status, 3)
+    return mav.MAVLink_heartbeat_message(
+        mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(mode), status, 3
+    )
 
 
 class Telemetry:
@@ -112,8 +127,17 @@ class Telemetry:
         Mode, arming, failsafe, the mission's state and what the follower holds.
     """
 
-    def __init__(self, sysid: int, boot_s: float, config: VehicleConfig, frame: ReportedFrame,
-                 where: Whereabouts, schedule: LinkSchedule, tx: Transmitter, helm: Helm) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        boot_s: float,
+        config: VehicleConfig,
+        frame: ReportedFrame,
+        where: Whereabouts,
+        schedule: LinkSchedule,
+        tx: Transmitter,
+        helm: Helm,
+    ) -> None:
         self.sysid = sysid
         self.boot_s = boot_s
         self.config = config
@@ -123,8 +147,12 @@ class Telemetry:
         self.tx = tx
         self.helm = helm
         self._samples: list[VesselSample] = []
-        self._live: _LiveFrame | None = None  # the telemetry frame queued, until it takes its samples
-        self.scratch = mav.MAVLink(None, sysid, mav.MAV_COMP_ID_AUTOPILOT1)  # packs to measure, no sequence spent
+        self._live: _LiveFrame | None = (
+            None  # the telemetry frame queued, until it takes its samples
+        )
+        self.scratch = mav.MAVLink(
+            None, sysid, mav.MAV_COMP_ID_AUTOPILOT1
+        )  # packs to measure, no sequence spent
         self.samples_dropped = 0
         self._last_sample_s = -math.inf
         self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
@@ -151,7 +179,9 @@ class Telemetry:
         self._last_sample_s = reading.t_s
         vals = reading.as_array()
         vals[0], vals[1] = self.frame.to_reported(vals[0], vals[1])
-        self._samples.append(VesselSample.from_readings(self.time_boot_ms(reading.t_s), vals, reading.valid))
+        self._samples.append(
+            VesselSample.from_readings(self.time_boot_ms(reading.t_s), vals, reading.valid)
+        )
         batch_len = plan.batch_len if plan is not None else self.config.free_batch_len
         if self.config.downlink == "batch":
             if len(self._samples) >= batch_len:
@@ -164,8 +194,9 @@ class Telemetry:
             # cycle goes, so a slot taken by an answer costs samples, never a growing backlog.
             self.samples_dropped += len(self._samples) - batch_len
             del self._samples[:-batch_len]
-        if len(self._samples) >= batch_len and (self._live is None or self._live.taken
-                                                 or not self.tx.holds(self._live)):
+        if len(self._samples) >= batch_len and (
+            self._live is None or self._live.taken or not self.tx.holds(self._live)
+        ):
             steps = plan.step_mult if plan is not None else tc.FULL_STEPS
             self._live = _LiveFrame(self, steps)
             self.tx.queue(self._live)
@@ -184,27 +215,41 @@ class Telemetry:
         """What the telemetry frame says of the boat: its HEARTBEAT's facts and its path progress."""
         helm = self.helm
         ack = self.path_ack(Result.ACCEPTED)
-        path = (ack.path_id, ack.held_end, ack.current_index, bool(ack.flags & WINDOW_LAST)) if ack.path_id else None
+        path = (
+            (ack.path_id, ack.held_end, ack.current_index, bool(ack.flags & WINDOW_LAST))
+            if ack.path_id
+            else None
+        )
         return tc.Status(int(helm.mode), bool(helm.armed), bool(helm.follower.failsafe), path)
 
     @property
     def folds_status(self) -> bool:
         """Whether the telemetry frames' status stands for the HEARTBEAT, the progress PATH_ACK and
         the answer to an accepted window: under a link plan, whose slots hold one frame a batch."""
-        return (self.config.downlink == "telemetry" and not self.config.standard_only
-                and self.schedule.plan is not None)
+        return (
+            self.config.downlink == "telemetry"
+            and not self.config.standard_only
+            and self.schedule.plan is not None
+        )
 
     def path_ack(self, result: Result, ev: Frame | None = None) -> PathAck:
         """PATH_ACK for the oceano path held (all zero when none): to ``ev``'s sender, or the GCS."""
         prog = self.helm.follower.progress
-        held = (self.helm.following is Following.PATH and prog.path_id is not None
-                and prog.path_id != MISSION_PATH_ID)
+        held = (
+            self.helm.following is Following.PATH
+            and prog.path_id is not None
+            and prog.path_id != MISSION_PATH_ID
+        )
         if held and prog.first_index >= 0:
             first, end, cur = prog.first_index, prog.last_index + 1, max(prog.current_index, 0)
         else:
             first = end = cur = 0
         flags = WINDOW_LAST if held and self.helm.path_last else 0
-        ts, tc = (ev.sysid, ev.compid) if ev is not None else (self.config.gcs_sysid, mav.MAV_COMP_ID_MISSIONPLANNER)
+        ts, tc = (
+            (ev.sysid, ev.compid)
+            if ev is not None
+            else (self.config.gcs_sysid, mav.MAV_COMP_ID_MISSIONPLANNER)
+        )
         return PathAck(prog.path_id if held else 0, first, end, cur, result, flags, ts, tc)
 
     # -- stream rates --------------------------------------------------------------------------
@@ -264,7 +309,11 @@ class Telemetry:
         # HEARTBEAT alone (it tells a GCS the boat is there).
         quiet = self.schedule.quiet(now_s)
         beat = not quiet or self.schedule.listening(now_s)
-        if not self.folds_status and beat and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
+        if (
+            not self.folds_status
+            and beat
+            and self._due("heartbeat", now_s, cfg.heartbeat_interval_s)
+        ):
             tx.queue(self.heartbeat(), key="heartbeat")
         if quiet:
             return
@@ -275,7 +324,9 @@ class Telemetry:
             return
         origin = self.frame.origin
         if not self.frame.from_gcs and self._due("origin", now_s, cfg.origin_interval_s):
-            tx.queue(Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink(), key="origin")
+            tx.queue(
+                Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink(), key="origin"
+            )
         if self.helm.following is Following.PATH and not self.folds_status:
             cycle_start = self.schedule.cycle_start(now_s)
             if cycle_start is not None:
@@ -310,54 +361,107 @@ class Telemetry:
             lead_s = min(max(now_s - s.t_s, 0.0), MAX_LEAD_S)
             lat, lon = frame.latlon(s.x_m + s.vx_mps * lead_s, s.y_m + s.vy_mps * lead_s)
             return mav.MAVLink_global_position_int_message(
-                self.time_boot_ms(now_s), deg_to_e7(lat), deg_to_e7(lon), alt_mm, 0,
-                int(round(s.vy_mps * 100)), int(round(s.vx_mps * 100)), 0, compass_cdeg(s.heading_rad))
+                self.time_boot_ms(now_s),
+                deg_to_e7(lat),
+                deg_to_e7(lon),
+                alt_mm,
+                0,
+                int(round(s.vy_mps * 100)),
+                int(round(s.vx_mps * 100)),
+                0,
+                compass_cdeg(s.heading_rad),
+            )
         if msgid == mav.MAVLINK_MSG_ID_ATTITUDE:
-            return mav.MAVLink_attitude_message(self.time_boot_ms(now_s), 0.0, 0.0,
-                                                enu_from_compass(s.heading_rad),
-                                                0.0, 0.0, -s.yaw_rate_radps)
+            return mav.MAVLink_attitude_message(
+                self.time_boot_ms(now_s),
+                0.0,
+                0.0,
+                enu_from_compass(s.heading_rad),
+                0.0,
+                0.0,
+                -s.yaw_rate_radps,
+            )
         if msgid == mav.MAVLINK_MSG_ID_SYS_STATUS:
-            return mav.MAVLink_sys_status_message(_SENSORS, _SENSORS, _SENSORS, 100, 12600, 150, 95,
-                                                  0, 0, 0, 0, 0, 0)
+            return mav.MAVLink_sys_status_message(
+                _SENSORS, _SENSORS, _SENSORS, 100, 12600, 150, 95, 0, 0, 0, 0, 0, 0
+            )
         if msgid == mav.MAVLINK_MSG_ID_MISSION_CURRENT:
             return self.helm.mission_current_message()
         if msgid == mav.MAVLINK_MSG_ID_GPS_RAW_INT:
             # The receiver's own fix (world frame), as on a real autopilot; GLOBAL_POSITION_INT
             # carries the navigation filter's estimate. Before the first fix: the estimate.
             fix = self.where.gnss
-            lat, lon = frame.latlon(fix.x_m, fix.y_m) if fix is not None else frame.latlon(s.x_m, s.y_m)
-            cog = compass_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
+            lat, lon = (
+                frame.latlon(fix.x_m, fix.y_m) if fix is not None else frame.latlon(s.x_m, s.y_m)
+            )
+            cog = (
+                compass_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
+            )
             t_fix = fix.t_s if fix is not None else now_s
             return mav.MAVLink_gps_raw_int_message(
-                int(round((t_fix - self.boot_s) * 1e6)), mav.GPS_FIX_TYPE_3D_FIX, deg_to_e7(lat),
-                deg_to_e7(lon), alt_mm, 80, 120, int(round(s.ground_speed_mps * 100)), cog, 12)
+                int(round((t_fix - self.boot_s) * 1e6)),
+                mav.GPS_FIX_TYPE_3D_FIX,
+                deg_to_e7(lat),
+                deg_to_e7(lon),
+                alt_mm,
+                80,
+                120,
+                int(round(s.ground_speed_mps * 100)),
+                cog,
+                12,
+            )
         if msgid == mav.MAVLINK_MSG_ID_VFR_HUD:
             thr = int(min(100, max(0, round(50 * s.ground_speed_mps))))
-            return mav.MAVLink_vfr_hud_message(s.ground_speed_mps, s.ground_speed_mps,
-                                               compass_cdeg(s.heading_rad) // 100, thr, 0.0, 0.0)
+            return mav.MAVLink_vfr_hud_message(
+                s.ground_speed_mps,
+                s.ground_speed_mps,
+                compass_cdeg(s.heading_rad) // 100,
+                thr,
+                0.0,
+                0.0,
+            )
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
             return self.heartbeat()
         if msgid == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            caps = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                    | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
-                    | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+            caps = (
+                mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+            )
             # 4.5.0 official, as ArduPilot packs it: major, minor, patch, type (255 = official).
             version = (4 << 24) | (5 << 16) | (0 << 8) | 255
-            return mav.MAVLink_autopilot_version_message(caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
-                                                         0, 0, 0x0CEA0000 + self.sysid)
+            return mav.MAVLink_autopilot_version_message(
+                caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0x0CEA0000 + self.sysid
+            )
         if msgid == mav.MAVLINK_MSG_ID_HOME_POSITION:
             home = self.where.home
             lat, lon = home if home is not None else (frame.origin.lat_deg, frame.origin.lon_deg)
             hx, hy = frame.local([lat], [lon])
             rx, ry = frame.to_reported(float(hx[0]), float(hy[0]))
             return mav.MAVLink_home_position_message(
-                deg_to_e7(lat), deg_to_e7(lon), alt_mm,
-                ry, rx, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(round((now_s - self.boot_s) * 1e6)))
+                deg_to_e7(lat),
+                deg_to_e7(lon),
+                alt_mm,
+                ry,
+                rx,
+                0.0,
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                0.0,
+                int(round((now_s - self.boot_s) * 1e6)),
+            )
         if msgid == mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
             origin = frame.origin
             return mav.MAVLink_gps_global_origin_message(
-                deg_to_e7(origin.lat_deg), deg_to_e7(origin.lon_deg),
-                int(round(origin.alt_m * 1000)), int(round((now_s - self.boot_s) * 1e6)))
+                deg_to_e7(origin.lat_deg),
+                deg_to_e7(origin.lon_deg),
+                int(round(origin.alt_m * 1000)),
+                int(round((now_s - self.boot_s) * 1e6)),
+            )
         raise KeyError(msgid)
 
 
@@ -370,7 +474,7 @@ class _LiveFrame:
     the next slot whole. Nothing is taken before it is packed for the air.
     """
 
-    __slots__ = ("_telemetry", "_steps", "_keep", "sent")
+    __slots__ = ("_keep", "_steps", "_telemetry", "sent")
 
     def __init__(self, telemetry: Telemetry, steps: tuple[int, ...]) -> None:
         self._telemetry, self._steps = telemetry, steps
@@ -383,18 +487,24 @@ class _LiveFrame:
         return self.sent
 
     def _frame(self, samples) -> TelemetryFrame:
-        return TelemetryFrame(tuple(samples), self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS)
+        return TelemetryFrame(
+            tuple(samples), self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS
+        )
 
     def _samples(self):
         waiting = self._telemetry.waiting
-        return waiting[-self._keep:] if self._keep else waiting
+        return waiting[-self._keep :] if self._keep else waiting
 
     def fit(self, max_bytes: int) -> None:
         waiting = self._telemetry.waiting
         n = len(waiting)
         self._keep = None
         for k in range(n, (n + 1) // 2 - 1, -1):
-            if k and len(self._frame(waiting[-k:]).to_mavlink().pack(self._telemetry.scratch)) <= max_bytes:
+            if (
+                k
+                and len(self._frame(waiting[-k:]).to_mavlink().pack(self._telemetry.scratch))
+                <= max_bytes
+            ):
                 self._keep = k
                 return
 
@@ -409,5 +519,11 @@ class _LiveFrame:
         return self._frame(samples).to_mavlink().pack(mav_obj)
 
 
-__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heartbeat_message",
-           "mission_current_message"]
+__all__ = [
+    "ARDUPILOT_INTERVALS_S",
+    "REQUESTABLE",
+    "STANDARD_STREAMS",
+    "Telemetry",
+    "heartbeat_message",
+    "mission_current_message",
+]

@@ -22,7 +22,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import LinkPlan
 from dialect.signing import unix_to_ticks
 from simulator.vehicle.config import VehicleConfig
@@ -45,14 +45,21 @@ class FitsSlot(Protocol):
 class LinkSchedule:
     """The link plan in force (None: ask in join windows, or send freely) and the last beacon."""
 
-    def __init__(self, joining: Joining | None = None, time_scale: float = 1.0, plan_timeout_s: float = math.inf) -> None:
+    def __init__(
+        self,
+        joining: Joining | None = None,
+        time_scale: float = 1.0,
+        plan_timeout_s: float = math.inf,
+    ) -> None:
         self.plan: LinkPlan | None = None  # times in simulated seconds
         self.beacon_s: float | None = None
         self.beacons = 0
         self.joining = joining
         self.time_scale = time_scale
         self.plan_timeout_s = plan_timeout_s
-        self.plans_dropped: dict[str, int] = {}  # why: "released" (named by the GCS), "silence", "cycle"
+        self.plans_dropped: dict[
+            str, int
+        ] = {}  # why: "released" (named by the GCS), "silence", "cycle"
 
     def drop_plan(self, why: str) -> None:
         """Give the slot up: the boat asks for one again (or, hearing no GCS, talks freely)."""
@@ -65,24 +72,38 @@ class LinkSchedule:
         """Drop the plan after ``plan_timeout_s`` (times the time scale) without a beacon: the
         GCS releases the slot of a vessel it does not hear for as long, and may have given it
         to another; a boat that comes back in range then asks for a slot again."""
-        if self.plan is not None and self.beacon_s is not None and \
-                now_s - self.beacon_s > self.plan_timeout_s * self.time_scale:
+        if (
+            self.plan is not None
+            and self.beacon_s is not None
+            and now_s - self.beacon_s > self.plan_timeout_s * self.time_scale
+        ):
             self.drop_plan("silence")
 
     def asking(self, now_s: float) -> bool:
         """Without a plan, whether the boat asks for a slot in join windows (else it sends freely)."""
-        return self.plan is None and self.joining is not None and self.joining.active(now_s, self.time_scale)
+        return (
+            self.plan is None
+            and self.joining is not None
+            and self.joining.active(now_s, self.time_scale)
+        )
 
     def quiet(self, now_s: float) -> bool:
         """Without a plan: whether the periodic telemetry is held back (listening after switch-on,
         asking, or a window is due)."""
         j, k = self.joining, self.time_scale
-        return self.plan is None and j is not None and (j.listening(now_s, k) or j.active(now_s, k)
-                                                        or j.quiet(now_s, k))
+        return (
+            self.plan is None
+            and j is not None
+            and (j.listening(now_s, k) or j.active(now_s, k) or j.quiet(now_s, k))
+        )
 
     def listening(self, now_s: float) -> bool:
         """Just switched on and no beacon heard: only the HEARTBEAT goes, freely."""
-        return self.plan is None and self.joining is not None and self.joining.listening(now_s, self.time_scale)
+        return (
+            self.plan is None
+            and self.joining is not None
+            and self.joining.listening(now_s, self.time_scale)
+        )
 
     def holding(self, now_s: float) -> bool:
         """Without a plan, whether periodic telemetry already queued is held back too (a beacon
@@ -102,7 +123,11 @@ class LinkSchedule:
         a boat still sending in its old one (its new plan not yet heard) sends into the others'
         slots and the GCS's own, where its new plan would come (the 12-boat demo, when the plan
         went from a 1 s to a 2 s cycle: three boats unheard for 30 s, then released)."""
-        if self.plan is not None and cycle_ms and abs(cycle_ms - self.plan.cycle_s / self.time_scale * 1000) > 1.0:
+        if (
+            self.plan is not None
+            and cycle_ms
+            and abs(cycle_ms - self.plan.cycle_s / self.time_scale * 1000) > 1.0
+        ):
             self.drop_plan("cycle")
         self.beacon_s = now_s
         self.beacons += 1
@@ -172,17 +197,30 @@ class Transmitter:
         UTC (Unix s) for the signature timestamps; without it pymavlink's own count goes on.
     """
 
-    def __init__(self, sysid: int, compid: int, config: VehicleConfig, schedule: LinkSchedule, *,
-                 seed: list[int], signing_key: bytes | None = None,
-                 signing_clock: Callable[[], float] | None = None) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        compid: int,
+        config: VehicleConfig,
+        schedule: LinkSchedule,
+        *,
+        seed: list[int],
+        signing_key: bytes | None = None,
+        signing_clock: Callable[[], float] | None = None,
+    ) -> None:
         self.config = config
         self.schedule = schedule
         self.sysid = sysid
         self._mav = mav.MAVLink(None, sysid, compid)
-        self._scratch = mav.MAVLink(None, sysid, compid)  # lengths without spending a sequence number
+        self._scratch = mav.MAVLink(
+            None, sysid, compid
+        )  # lengths without spending a sequence number
         self._signing_clock = signing_clock if signing_key is not None else None
         if signing_key is not None:
-            for m in (self._mav, self._scratch):  # the scratch packer too: lengths include the signature
+            for m in (
+                self._mav,
+                self._scratch,
+            ):  # the scratch packer too: lengths include the signature
                 m.signing.secret_key = signing_key
                 m.signing.sign_outgoing = True
         self._acks: deque[_Out] = deque()
@@ -270,7 +308,9 @@ class Transmitter:
                 if self._free_at is None and start > self._busy_until + BURST_GAP_S:
                     # The transmitter was idle: a new burst starts after a random wait; frames
                     # already queued behind it follow back to back, as a radio sends its buffer.
-                    self._free_at = start + float(self._aloha.uniform(0.0, self.config.free_jitter_s))
+                    self._free_at = start + float(
+                        self._aloha.uniform(0.0, self.config.free_jitter_s)
+                    )
                 elif self._free_at is None:
                     self._free_at = start
                 if self._free_at > now_s + horizon_s + 1e-9:
@@ -282,7 +322,9 @@ class Transmitter:
                 # Built for what is left of the slot: late in it, or longer than planned, it sheds
                 # its oldest samples rather than wait a cycle or run into the next boat's slot.
                 if slot_end < math.inf:
-                    out.msg.fit(int((slot_end - start) * self.config.baud / self.config.bits_per_byte))
+                    out.msg.fit(
+                        int((slot_end - start) * self.config.baud / self.config.bits_per_byte)
+                    )
                 out.length = out.msg.measure()
             if not out.length:
                 out.length = len(out.msg.pack(self._scratch))
@@ -316,7 +358,9 @@ class Transmitter:
         self._request = None
         frame = self._pack(out.msg)
         if start + self.airtime_s(len(frame)) > window[1] + 1e-9:
-            self.stats["requests_missed"] += 1  # packed (a sequence number spent) but never on the air
+            self.stats["requests_missed"] += (
+                1  # packed (a sequence number spent) but never on the air
+            )
             return []
         self._busy_until = start + max(self.airtime_s(len(frame)), self.config.min_gap_s)
         return [frame]
@@ -336,7 +380,11 @@ class Transmitter:
         t = now_s + 0.05
         if self.schedule.asking(now_s):
             window = self.schedule.ask_window(now_s)
-            return max(now_s, self._busy_until, window[0]) if window is not None and self._request else t
+            return (
+                max(now_s, self._busy_until, window[0])
+                if window is not None and self._request
+                else t
+            )
         if self._acks or self._telem:
             t = min(t, max(self._busy_until, now_s))
             if self.schedule.plan is None and self._free_at is not None:

@@ -13,10 +13,19 @@ from dataclasses import replace
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.errors import DialectError
-from dialect.messages import (Guidance, GuidanceMode, JoinWindow, LinkPlan, Origin, PathWindow, Result, UplinkAck,
-                              WINDOW_NEW_PATH)
+from dialect.messages import (
+    WINDOW_NEW_PATH,
+    Guidance,
+    GuidanceMode,
+    JoinWindow,
+    LinkPlan,
+    Origin,
+    PathWindow,
+    Result,
+    UplinkAck,
+)
 from dialect.stream import Frame
 from planner import GeoOrigin, PlannerError
 from simulator.vehicle.config import VehicleConfig
@@ -32,8 +41,15 @@ MSG_LINK_PLAN = mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN
 MSG_JOIN_WINDOW = mav.MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW
 
 #: The messages :meth:`OceanoUplink.handle` takes.
-UPLINK_MESSAGES = frozenset({MSG_ORIGIN, mav.MAVLINK_MSG_ID_OCEANO_PATH_WINDOW, MSG_GUIDANCE, MSG_LINK_PLAN,
-                             MSG_JOIN_WINDOW})
+UPLINK_MESSAGES = frozenset(
+    {
+        MSG_ORIGIN,
+        mav.MAVLINK_MSG_ID_OCEANO_PATH_WINDOW,
+        MSG_GUIDANCE,
+        MSG_LINK_PLAN,
+        MSG_JOIN_WINDOW,
+    }
+)
 
 
 class OceanoUplink:
@@ -52,8 +68,15 @@ class OceanoUplink:
     tx : Transmitter
     """
 
-    def __init__(self, config: VehicleConfig, helm: Helm, frame: ReportedFrame, schedule: LinkSchedule,
-                 telemetry: Telemetry, tx: Transmitter) -> None:
+    def __init__(
+        self,
+        config: VehicleConfig,
+        helm: Helm,
+        frame: ReportedFrame,
+        schedule: LinkSchedule,
+        telemetry: Telemetry,
+        tx: Transmitter,
+    ) -> None:
         self.config = config
         self.helm = helm
         self.frame = frame
@@ -102,7 +125,11 @@ class OceanoUplink:
             self._path_ack(ev, Result.INVALID)
             return
         prog = self.helm.follower.progress
-        held = self.helm.following is Following.PATH and prog.path_id == w.path_id and prog.first_index >= 0
+        held = (
+            self.helm.following is Following.PATH
+            and prog.path_id == w.path_id
+            and prog.first_index >= 0
+        )
         new = bool(w.flags & WINDOW_NEW_PATH)
         if not new:
             if not held:
@@ -113,8 +140,15 @@ class OceanoUplink:
                 return
         pts = np.asarray(w.points, float)
         offset = self.frame.offset
-        ok = self.helm.follow_window(w.path_id, w.first_index, pts[:, 0] + offset[0], pts[:, 1] + offset[1],
-                                     pts[:, 2], new=new, last=w.last)
+        ok = self.helm.follow_window(
+            w.path_id,
+            w.first_index,
+            pts[:, 0] + offset[0],
+            pts[:, 1] + offset[1],
+            pts[:, 2],
+            new=new,
+            last=w.last,
+        )
         self._path_ack(ev, Result.ACCEPTED if ok else Result.INVALID)
 
     def _on_guidance(self, ev: Frame, now_s: float) -> None:
@@ -131,29 +165,45 @@ class OceanoUplink:
                 return
             self.helm.guidance_direct(gd.speed_mps, gd.heading_rad, now_s + gd.valid_s)
         else:
-            self.helm.guidance_path((max(gd.speed_mps, 0.0), now_s + gd.valid_s) if gd.valid_s > 0 else None)
+            self.helm.guidance_path(
+                (max(gd.speed_mps, 0.0), now_s + gd.valid_s) if gd.valid_s > 0 else None
+            )
         self._ack(ev, MSG_GUIDANCE, 0, Result.ACCEPTED)
 
     def _on_link_plan(self, ev: Frame) -> None:
         try:
             plan = LinkPlan.from_mavlink(ev.message)
         except DialectError:
-            if ev.message.target_system != 0:  # a plan for several vessels is not this one's to refuse
+            if (
+                ev.message.target_system != 0
+            ):  # a plan for several vessels is not this one's to refuse
                 self._ack(ev, MSG_LINK_PLAN, ev.message.plan_id, Result.INVALID)
             return
         if plan.target_system == 0 and ev.sysid != self.config.gcs_sysid:
             return  # only the GCS plans for several vessels
-        plan = plan.for_vessel(self.tx.sysid)  # a plan for several vessels (a fleet that joins): our slot
+        plan = plan.for_vessel(
+            self.tx.sysid
+        )  # a plan for several vessels (a fleet that joins): our slot
         if plan is None:
             return
-        ok = (plan.cycle_s > 0 and plan.slot_len_s > 0 and plan.sample_rate_hz > 0 and plan.batch_len >= 1
-              and plan.slot_start_s + plan.slot_len_s <= plan.cycle_s + 1e-9)
+        ok = (
+            plan.cycle_s > 0
+            and plan.slot_len_s > 0
+            and plan.sample_rate_hz > 0
+            and plan.batch_len >= 1
+            and plan.slot_start_s + plan.slot_len_s <= plan.cycle_s + 1e-9
+        )
         if not ok:
             self._ack(ev, MSG_LINK_PLAN, plan.plan_id, Result.INVALID)
             return
         k = self.config.link_time_scale
-        self.schedule.plan = replace(plan, cycle_s=plan.cycle_s * k, slot_start_s=plan.slot_start_s * k,
-                                     slot_len_s=plan.slot_len_s * k, std_interval_s=plan.std_interval_s * k)
+        self.schedule.plan = replace(
+            plan,
+            cycle_s=plan.cycle_s * k,
+            slot_start_s=plan.slot_start_s * k,
+            slot_len_s=plan.slot_len_s * k,
+            std_interval_s=plan.std_interval_s * k,
+        )
         self.telemetry.restart_streams()
         if self.schedule.joining is not None:
             self.schedule.joining.slotted()
@@ -187,4 +237,4 @@ class OceanoUplink:
             self.tx.queue_request(self.telemetry.join_request())
 
 
-__all__ = ["OceanoUplink", "UPLINK_MESSAGES"]
+__all__ = ["UPLINK_MESSAGES", "OceanoUplink"]

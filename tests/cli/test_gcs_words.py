@@ -37,9 +37,25 @@ class Gcs:
         self.port, zport = free_udp_port(), free_tcp_port()
         self.link = f"udpin:127.0.0.1:{self.port}"
         self.endpoint = f"tcp/127.0.0.1:{zport}"
-        self.proc = subprocess.Popen(PY + ["gcs", "--link", self.link, "--zenoh-listen", self.endpoint,
-                                           "--lost-after", "1", "--time-scale", "10", *flags],
-                                     cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            PY
+            + [
+                "gcs",
+                "--link",
+                self.link,
+                "--zenoh-listen",
+                self.endpoint,
+                "--lost-after",
+                "1",
+                "--time-scale",
+                "10",
+                *flags,
+            ],
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.lines: list[str] = []
         self._new: queue.Queue = queue.Queue()
         self._reader = threading.Thread(target=self._pump, daemon=True)
@@ -70,8 +86,13 @@ class Gcs:
         raise AssertionError(f"no line matching {pattern!r} on the GCS's stderr: {self.lines}")
 
     def command(self, *args: str) -> subprocess.CompletedProcess:
-        return subprocess.run(PY + ["command", *args, "--connect", self.endpoint, "--timeout", "10"], cwd=REPO,
-                              capture_output=True, text=True, timeout=60)
+        return subprocess.run(
+            PY + ["command", *args, "--connect", self.endpoint, "--timeout", "10"],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
 
     def stop(self) -> list[str]:
         """SIGINT, then every line it wrote."""
@@ -123,10 +144,17 @@ def boat(port: int) -> Iterator[None]:
         sock.close()
 
 
-def test_gcs_says_it_is_up_a_vessel_found_and_lost_and_the_fleet_summary_and_status_is_a_table() -> None:
+def test_gcs_says_it_is_up_a_vessel_found_and_lost_and_the_fleet_summary_and_status_is_a_table() -> (
+    None
+):
     with gcs_process() as gcs:
         up = gcs.wait_for(r"GCS up")
-        assert gcs.link in up and gcs.endpoint in up and "fleet default" in up and "no MAVLink out" in up
+        assert (
+            gcs.link in up
+            and gcs.endpoint in up
+            and "fleet default" in up
+            and "no MAVLink out" in up
+        )
         with boat(gcs.port):
             gcs.wait_for(r"vessel 1 found$")
             table = gcs.command("status")
@@ -135,36 +163,60 @@ def test_gcs_says_it_is_up_a_vessel_found_and_lost_and_the_fleet_summary_and_sta
             unknown = gcs.command("hold", "--vessel", "7")
         # silent from here
         lost = gcs.wait_for(r"vessel 1 lost: silent for")
-        summary = gcs.wait_for(r"fleet: 0 vessels heard, 1 lost; [\d.]+ samples/s, 0 frames refused")
+        summary = gcs.wait_for(
+            r"fleet: 0 vessels heard, 1 lost; [\d.]+ samples/s, 0 frames refused"
+        )
         lines = gcs.stop()
 
     assert table.returncode == 0, table.stderr
     header, row = table.stdout.splitlines()[:2]
-    assert header.split() == ["vessel", "kind", "mode", "armed", "lost", "samples", "last", "seen", "mission"]
+    assert header.split() == [
+        "vessel",
+        "kind",
+        "mode",
+        "armed",
+        "lost",
+        "samples",
+        "last",
+        "seen",
+        "mission",
+    ]
     assert row.split()[:5] == ["1", "oceano", "-", "no", "no"] and int(row.split()[5]) >= 5
     assert "network 0: plan " in table.stdout and "refused: none" in table.stdout
-    assert "faults: none" in table.stdout and re.search(r"counters: frames \d+, samples \d+", table.stdout)
+    assert "faults: none" in table.stdout and re.search(
+        r"counters: frames \d+, samples \d+", table.stdout
+    )
     assert answer.returncode == 0 and json.loads(answer.stdout)["ok"] is True
     assert json.loads(answer.stdout)["result"]["vessels"][0]["vessel"] == 1
-    assert hold.returncode == 0 and hold.stdout.strip() == \
-        "vessel 1: hold queued for the uplink (mode HOLD)", hold.stdout
+    assert (
+        hold.returncode == 0
+        and hold.stdout.strip() == "vessel 1: hold queued for the uplink (mode HOLD)"
+    ), hold.stdout
     assert unknown.returncode == 1 and unknown.stdout == ""
-    assert unknown.stderr.startswith("oceano command: hold refused (CommandError): vessel 7 is not known")
+    assert unknown.stderr.startswith(
+        "oceano command: hold refused (CommandError): vessel 7 is not known"
+    )
     # every line is the person's: a short time first, in order, no tracebacks, each news said once
     assert all(STAMP.match(line) for line in lines), lines
-    assert lines.index(up) < lines.index(next(x for x in lines if x.endswith("vessel 1 found"))) \
-        < lines.index(lost) and lines.index(lost) <= lines.index(summary)
+    assert lines.index(up) < lines.index(
+        next(x for x in lines if x.endswith("vessel 1 found"))
+    ) < lines.index(lost) and lines.index(lost) <= lines.index(summary)
     assert sum(x.endswith("vessel 1 found") for x in lines) == 1
     assert sum("vessel 1 lost" in x for x in lines) == 1
     assert not any("Traceback" in x or "WARNING" in x or "ERROR" in x for x in lines), lines
 
 
 def test_quiet_gcs_says_nothing_of_what_happens() -> None:
-    with gcs_process("-q") as gcs, zenoh.open(BusConfig.client([gcs.endpoint], connect_timeout_s=30.0).to_zenoh()) \
-            as session:
+    with (
+        gcs_process("-q") as gcs,
+        zenoh.open(BusConfig.client([gcs.endpoint], connect_timeout_s=30.0).to_zenoh()) as session,
+    ):
+
         def vessels(**request) -> list:
             try:
-                return send_command(session, "default", {"verb": "status", **request}, 1.0)["result"]["vessels"]
+                return send_command(session, "default", {"verb": "status", **request}, 1.0)[
+                    "result"
+                ]["vessels"]
             except BusError:  # not serving commands yet
                 return []
 
@@ -174,7 +226,10 @@ def test_quiet_gcs_says_nothing_of_what_happens() -> None:
                 time.sleep(0.05)
         assert [v["vessel"] for v in vessels()] == [1]
         # until it is lost, and more than a summary period (30 GCS s = 3 s) after the start
-        while not ((v := vessels(vessel=1)[0])["lost"] and v["last_seen_s"] > 35) and time.monotonic() < deadline:
+        while (
+            not ((v := vessels(vessel=1)[0])["lost"] and v["last_seen_s"] > 35)
+            and time.monotonic() < deadline
+        ):
             time.sleep(0.05)
         assert v["lost"] and v["last_seen_s"] > 35
         assert gcs.stop() == []
@@ -186,8 +241,10 @@ def test_gcs_says_when_a_vessel_finishes_its_mission(tmp_path) -> None:
 
     mission = tmp_path / "m.toml"
     mission.write_text(leg_mission((0.0, 0.0), (40.0, 0.0)))
-    with gcs_process("--mission", f"1:{mission}") as gcs, \
-            sim_process("--boats", "1", "--gcs", gcs.link.replace("udpin", "udpout"), "--speed", "10"):
+    with (
+        gcs_process("--mission", f"1:{mission}") as gcs,
+        sim_process("--boats", "1", "--gcs", gcs.link.replace("udpin", "udpout"), "--speed", "10"),
+    ):
         gcs.wait_for(r"vessel 1 found")
         line = gcs.wait_for(r"vessel 1 finished its mission", timeout_s=120.0)
     assert STAMP.match(line) and "path 1" in line

@@ -11,8 +11,20 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from dialect import codec
-from dialect.units import (BAUD, BITS_PER_BYTE_8N1, BYTES_PER_S, G_MPS2, bytes_per_s, compass_cdeg, compass_deg,
-                           compass_rad, deg_to_e7, e7_to_deg, enu_from_compass, enu_from_compass_deg)
+from dialect.units import (
+    BAUD,
+    BITS_PER_BYTE_8N1,
+    BYTES_PER_S,
+    G_MPS2,
+    bytes_per_s,
+    compass_cdeg,
+    compass_deg,
+    compass_rad,
+    deg_to_e7,
+    e7_to_deg,
+    enu_from_compass,
+    enu_from_compass_deg,
+)
 
 
 def test_degrees_round_to_the_nearest_count_not_towards_zero() -> None:
@@ -29,11 +41,19 @@ def test_degrees_survive_the_wire_within_half_a_count(deg: float) -> None:
 
 def test_compass_and_enu_meet_at_the_cardinal_points() -> None:
     # east is ENU 0 and compass 90 degrees; north ENU pi/2, compass 0; west ENU pi, compass 270
-    assert compass_deg(0.0) == 90.0 and compass_deg(math.pi / 2) == 0.0 and compass_deg(math.pi) == 270.0
+    assert (
+        compass_deg(0.0) == 90.0
+        and compass_deg(math.pi / 2) == 0.0
+        and compass_deg(math.pi) == 270.0
+    )
     assert compass_rad(-math.pi / 2) == pytest.approx(math.pi)  # south
     assert compass_cdeg(0.0) == 9000 and compass_cdeg(math.pi / 2 + 1e-9) == 0  # never 36000
-    assert enu_from_compass_deg(90.0) == 0.0 and enu_from_compass_deg(270.0) == pytest.approx(math.pi)
-    np.testing.assert_allclose(compass_deg(np.array([0.0, math.pi / 2, math.pi])), [90.0, 0.0, 270.0])
+    assert enu_from_compass_deg(90.0) == 0.0 and enu_from_compass_deg(270.0) == pytest.approx(
+        math.pi
+    )
+    np.testing.assert_allclose(
+        compass_deg(np.array([0.0, math.pi / 2, math.pi])), [90.0, 0.0, 270.0]
+    )
 
 
 @given(st.floats(-10, 10))
@@ -50,8 +70,11 @@ def test_gravity_is_scipys_and_the_radio_is_9600_8n1() -> None:
 
 
 def test_the_window_limit_is_the_xmls_points_array() -> None:
-    from dialect._generated import oceano as mav
+    import dialect
 
-    msg = mav.MAVLink_oceano_path_window_message
+    msg = dialect.pymavlink_module().MAVLink_oceano_path_window_message
     assert codec.WINDOW_MAX_POINTS == 40
-    assert codec.WINDOW_MAX_POINTS * codec.WINDOW_POINT_BYTES == msg.array_lengths[msg.ordered_fieldnames.index("points")]
+    assert (
+        codec.WINDOW_MAX_POINTS * codec.WINDOW_POINT_BYTES
+        == msg.array_lengths[msg.ordered_fieldnames.index("points")]
+    )

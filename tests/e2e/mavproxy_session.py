@@ -17,13 +17,31 @@ from pathlib import Path
 
 
 class MavproxySession:
-    def __init__(self, master: str, cwd: Path, target_system: int = 1,
-                 modules: str = "wp,rally,fence,param,arm,mode,cmdlong,misc,ftp") -> None:
+    def __init__(
+        self,
+        master: str,
+        cwd: Path,
+        target_system: int = 1,
+        modules: str = "wp,rally,fence,param,arm,mode,cmdlong,misc,ftp",
+    ) -> None:
         exe = Path(sys.executable).with_name("mavproxy.py")
-        self.proc = subprocess.Popen([sys.executable, str(exe), f"--master={master}", f"--target-system={target_system}",
-                                      f"--default-modules={modules}", f"--state-basedir={cwd}", "--nowait"],
-                                     cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1)
+        self.proc = subprocess.Popen(
+            [
+                sys.executable,
+                str(exe),
+                f"--master={master}",
+                f"--target-system={target_system}",
+                f"--default-modules={modules}",
+                f"--state-basedir={cwd}",
+                "--nowait",
+            ],
+            cwd=cwd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+        )
         self.lines: list[str] = []
         self._seen = 0
         self._lock = threading.Lock()
@@ -47,7 +65,7 @@ class MavproxySession:
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             with self._lock:
-                lines = self.lines[self._seen:]
+                lines = self.lines[self._seen :]
             for k, line in enumerate(lines):
                 m = rx.search(line)
                 if m:
@@ -55,7 +73,9 @@ class MavproxySession:
                     return m
             time.sleep(0.05)
         tail = "\n".join(self.lines[-40:])
-        raise AssertionError(f"MAVProxy never printed /{pattern}/ in {timeout_s:g} s; last lines:\n{tail}")
+        raise AssertionError(
+            f"MAVProxy never printed /{pattern}/ in {timeout_s:g} s; last lines:\n{tail}"
+        )
 
     def text(self) -> str:
         with self._lock:

@@ -20,14 +20,23 @@ ROUTE = [[0.0, 0.0], [120.0, 0.0], [120.0, 60.0]]
 SETTLE_S = 10.0
 
 
-def _setup(params: RadioParams, *, boats: int = 1, seed: int = 2) -> tuple[Harness, GcsCore, SimFleet]:
+def _setup(
+    params: RadioParams, *, boats: int = 1, seed: int = 2
+) -> tuple[Harness, GcsCore, SimFleet]:
     core = GcsCore(CoreConfig(origin=ORIGIN))
     sim = SimFleet(boats, ORIGIN, seed=seed)
     h = Harness(core, sim, RadioChannel(params, seed=seed))
     h.run(SETTLE_S)
     for s in range(1, boats + 1):
-        core.command({"verb": "assign", "sysid": s, "waypoints": [[x, y - 10.0 * (s - 1)] for x, y in ROUTE],
-                      "start": True}, h.t_s)
+        core.command(
+            {
+                "verb": "assign",
+                "sysid": s,
+                "waypoints": [[x, y - 10.0 * (s - 1)] for x, y in ROUTE],
+                "start": True,
+            },
+            h.t_s,
+        )
     return h, core, sim
 
 
@@ -44,21 +53,34 @@ def _rmse(h: Harness, sim: SimFleet, sysid: int) -> float:
     st = [p for p in h.stats.published if p["sysid"] == sysid]
     t = np.array([p["t_s"] for p in st])
     tx, ty = truth_at(sim, sysid - 1, t)
-    return float(np.sqrt(np.mean((np.array([p["x_m"] for p in st]) - tx) ** 2
-                                 + (np.array([p["y_m"] for p in st]) - ty) ** 2)))
+    return float(
+        np.sqrt(
+            np.mean(
+                (np.array([p["x_m"] for p in st]) - tx) ** 2
+                + (np.array([p["y_m"] for p in st]) - ty) ** 2
+            )
+        )
+    )
 
 
-@pytest.mark.parametrize("name,params", [
-    ("clean", RadioParams()),
-    ("loss 20 %", RadioParams(loss_p=0.20)),
-    ("burst 2 s", RadioParams(outages=((SETTLE_S + 40.0, SETTLE_S + 42.0),))),
-    ("BER 1e-4", RadioParams(ber=1e-4)),
-])
+@pytest.mark.parametrize(
+    "name,params",
+    [
+        ("clean", RadioParams()),
+        ("loss 20 %", RadioParams(loss_p=0.20)),
+        ("burst 2 s", RadioParams(outages=((SETTLE_S + 40.0, SETTLE_S + 42.0),))),
+        ("BER 1e-4", RadioParams(ber=1e-4)),
+    ],
+)
 def test_mission_completes_over_a_faulty_link(name, params) -> None:
     h, core, sim = _setup(params)
     assert _sail(h, core), f"{name}: mission not finished by t = {h.t_s:.0f} s"
     v = core.vessels[1]
-    assert v.path.windows_acked >= 5 and v.path.last_ack_delay_s is not None and v.path.last_ack_delay_s < 10.0
+    assert (
+        v.path.windows_acked >= 5
+        and v.path.last_ack_delay_s is not None
+        and v.path.last_ack_delay_s < 10.0
+    )
     assert _rmse(h, sim, 1) < 1.0  # fused position error against truth (GNSS alone is 0.7 m)
     radio = h.radio.stats
     if params.loss_p:
@@ -73,7 +95,9 @@ def test_a_silent_boat_is_declared_lost_within_3_s() -> None:
     h, core, sim = _setup(RadioParams(), boats=2)
     h.run(20.0)
     lost: list[tuple[int, float]] = []
-    h.on_action = lambda a, t: lost.append((a.vid, t)) if isinstance(a, Alive) and not a.alive else None
+    h.on_action = lambda a, t: (
+        lost.append((a.vid, t)) if isinstance(a, Alive) and not a.alive else None
+    )
     t_mute = h.t_s
     h.muted_boats.add(2)
     h.run(6.0)

@@ -31,7 +31,9 @@ def test_matches_filterpy_over_1000_masked_steps():
         mask = rng.random(8) > 0.3
         z_in = np.where(mask, z, np.nan)  # masked values must not matter
         if mask.any():
-            kf.update(z[mask][:, None], R=R[np.ix_(mask, mask)], H=H[mask])  # column z: H overridden
+            kf.update(
+                z[mask][:, None], R=R[np.ix_(mask, mask)], H=H[mask]
+            )  # column z: H overridden
         x, P, _ = update(x, P, z_in, R, H, mask)
         worst = max(worst, np.abs(x - kf.x[:, 0]).max(), np.abs(P - kf.P).max())
     assert worst < 1e-9

@@ -113,9 +113,12 @@ def decoded(sample: zenoh.Sample) -> dict:
 def test_config_layers_file_then_fields_then_overrides(tmp_path):
     path = tmp_path / "zenoh.json5"
     path.write_text('{ mode: "peer", transport: { unicast: { max_links: 3 } } }')
-    cfg = BusConfig(mode="router", listen=("tcp/127.0.0.1:1",), config_file=str(path),
-                    overrides=("transport/unicast/lowlatency:true",
-                               ("queries_default_timeout", "1234")))
+    cfg = BusConfig(
+        mode="router",
+        listen=("tcp/127.0.0.1:1",),
+        config_file=str(path),
+        overrides=("transport/unicast/lowlatency:true", ("queries_default_timeout", "1234")),
+    )
     conf = cfg.to_zenoh()
     assert json.loads(conf.get_json("mode")) == "router"  # field over file
     assert json.loads(conf.get_json("transport/unicast/max_links")) == 3  # file kept
@@ -133,8 +136,9 @@ def test_config_multicast_scouting_off_by_default_and_configurable():
 
 
 def test_client_config_retries_and_does_not_listen():
-    conf = BusConfig.client(("tcp/127.0.0.1:9",), connect_timeout_s=2.5,
-                            reconnect_period_s=(0.1, 1.0)).to_zenoh()
+    conf = BusConfig.client(
+        ("tcp/127.0.0.1:9",), connect_timeout_s=2.5, reconnect_period_s=(0.1, 1.0)
+    ).to_zenoh()
     assert json.loads(conf.get_json("mode")) == "client"
     assert json.loads(conf.get_json("connect/timeout_ms")) == 2500
     assert json.loads(conf.get_json("connect/retry"))["period_max_ms"] == 1000
@@ -142,26 +146,37 @@ def test_client_config_retries_and_does_not_listen():
     assert json.loads(forever.get_json("connect/timeout_ms")) == -1
 
 
-@pytest.mark.parametrize("kwargs", [
-    {"fleet": "a/b"}, {"fleet": ""}, {"fleet": "f*"}, {"mode": "server"},
-    {"listen": "tcp/127.0.0.1:7447"}, {"mode": "client", "connect": ()},
-    {"connect_timeout_s": -1.0}, {"reconnect_period_s": (2.0, 1.0)},
-    {"overrides": ("no-colon",)},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"fleet": "a/b"},
+        {"fleet": ""},
+        {"fleet": "f*"},
+        {"mode": "server"},
+        {"listen": "tcp/127.0.0.1:7447"},
+        {"mode": "client", "connect": ()},
+        {"connect_timeout_s": -1.0},
+        {"reconnect_period_s": (2.0, 1.0)},
+        {"overrides": ("no-colon",)},
+    ],
+)
 def test_config_rejects_bad_fields(kwargs):
     with pytest.raises(BusConfigError) as info:
         BusConfig(**kwargs)
     assert isinstance(info.value, ValueError) and isinstance(info.value, GcsError)
 
 
-@pytest.mark.parametrize("endpoint, why", [
-    ("127.0.0.1:7447", "no protocol"),
-    ("tcp/127.0.0.1", "no port"),
-    ("tcp/:7447", "no host"),
-    ("tcp/127.0.0.1:70000", "not 0..65535"),
-    ("tpc/127.0.0.1:7447", "unknown protocol 'tpc'"),
-    ("tcp/::1:7447", "brackets"),
-])
+@pytest.mark.parametrize(
+    "endpoint, why",
+    [
+        ("127.0.0.1:7447", "no protocol"),
+        ("tcp/127.0.0.1", "no port"),
+        ("tcp/:7447", "no host"),
+        ("tcp/127.0.0.1:70000", "not 0..65535"),
+        ("tpc/127.0.0.1:7447", "unknown protocol 'tpc'"),
+        ("tcp/::1:7447", "brackets"),
+    ],
+)
 def test_bad_endpoints_are_refused_up_front_in_one_line(endpoint, why):
     with pytest.raises(BusConfigError) as info:
         BusConfig.client((endpoint,))
@@ -173,9 +188,15 @@ def test_bad_endpoints_are_refused_up_front_in_one_line(endpoint, why):
         BusConfig(listen=(endpoint,))
 
 
-@pytest.mark.parametrize("endpoint", [
-    "tcp/127.0.0.1:7447", "tcp/[::1]:0", "udp/localhost:7447?iface=lo#rx=1", "unixsock-stream//tmp/z.sock",
-])
+@pytest.mark.parametrize(
+    "endpoint",
+    [
+        "tcp/127.0.0.1:7447",
+        "tcp/[::1]:0",
+        "udp/localhost:7447?iface=lo#rx=1",
+        "unixsock-stream//tmp/z.sock",
+    ],
+)
 def test_good_endpoints_pass(endpoint):
     assert check_endpoint(endpoint) == endpoint
 
@@ -206,7 +227,9 @@ def test_config_bad_override_key_names_it():
 
 def test_parse_cfg_override_splits_at_first_colon():
     assert parse_cfg_override('connect/endpoints:["tcp/1.2.3.4:7447"]') == (
-        "connect/endpoints", '["tcp/1.2.3.4:7447"]')
+        "connect/endpoints",
+        '["tcp/1.2.3.4:7447"]',
+    )
 
 
 def test_keys_round_trip_and_reject_bad_sysids():
@@ -236,11 +259,14 @@ def test_encode_replaces_non_finite_numbers_by_null():
     assert json.loads(data) == {"schema": "oceano.link/1", "loss": None, "p": [1.0, None]}
 
 
-@pytest.mark.parametrize("payload", [
-    {"schema": "oceano.path/1"},  # a path schema on a state key
-    {"obj": object()},
-    [1, 2],
-])
+@pytest.mark.parametrize(
+    "payload",
+    [
+        {"schema": "oceano.path/1"},  # a path schema on a state key
+        {"obj": object()},
+        [1, 2],
+    ],
+)
 def test_encode_rejects_what_is_not_a_state_object(payload):
     with pytest.raises(BusPayloadError):
         encode_payload("state", payload)
@@ -253,11 +279,10 @@ def test_put_before_open_and_after_close_raises_and_close_is_idempotent(endpoint
     bus = FleetBus(BusConfig(fleet="test", listen=(endpoint,)))
     with pytest.raises(BusClosedError, match="not open"):
         bus.put_state(1, {})
-    with pytest.raises(RuntimeError):
-        with bus:
-            bus.put_state(1, {"x_m": 1.0})
-            assert bus.is_open
-            raise RuntimeError("leave the with block by an exception")
+    with pytest.raises(RuntimeError), bus:
+        bus.put_state(1, {"x_m": 1.0})
+        assert bus.is_open
+        raise RuntimeError("leave the with block by an exception")
     assert not bus.is_open
     with pytest.raises(BusClosedError, match="closed"):
         bus.put_state(1, {})
@@ -311,15 +336,16 @@ def test_late_joiner_query_returns_latest_of_every_vessel_at_once(bus, endpoint)
     for n in range(3):
         for sysid in (1, 2, 5, 9):
             bus.put_state(sysid, {"sysid": sysid, "n": n})
-    bus.put_path(2, {"points": [[0, 0], [10, 0]], "active_index": 1})
-    bus.put_link(9, {"loss": 0.25})
+    bus.put(2, "path", {"points": [[0, 0], [10, 0]], "active_index": 1})
+    bus.put(9, "link", {"loss": 0.25})
     with client(endpoint) as late:
         states = [r.ok for r in late.get("oceano/test/vessel/*/state", timeout=WAIT_S)]
         paths = [r.ok for r in late.get("oceano/test/vessel/*/path", timeout=WAIT_S)]
         links = [r.ok for r in late.get("oceano/test/vessel/*/link", timeout=WAIT_S)]
         one = [r.ok for r in late.get("oceano/test/vessel/5/state", timeout=WAIT_S)]
     assert sorted(str(s.key_expr) for s in states) == [
-        f"oceano/test/vessel/{i}/state" for i in (1, 2, 5, 9)]
+        f"oceano/test/vessel/{i}/state" for i in (1, 2, 5, 9)
+    ]
     for sample in states:
         payload = decoded(sample)
         assert payload["schema"] == "oceano.state/1"
@@ -327,7 +353,8 @@ def test_late_joiner_query_returns_latest_of_every_vessel_at_once(bus, endpoint)
         assert str(sample.key_expr) == f"oceano/test/vessel/{payload['sysid']}/state"
         assert sample.timestamp is not None
     assert [decoded(p) for p in paths] == [
-        {"schema": "oceano.path/1", "points": [[0, 0], [10, 0]], "active_index": 1}]
+        {"schema": "oceano.path/1", "points": [[0, 0], [10, 0]], "active_index": 1}
+    ]
     assert [decoded(p)["loss"] for p in links] == [0.25]
     assert [decoded(s)["sysid"] for s in one] == [5]
     stats = bus.stats()
@@ -340,9 +367,9 @@ def test_unchanged_path_is_not_put_again(bus, endpoint):
         col = Collector()
         c.declare_subscriber("oceano/test/vessel/*/path", col)
         barrier(c, "test")
-        assert bus.put_path(3, path) is True
-        assert bus.put_path(3, dict(path)) is False
-        assert bus.put_path(3, {"points": [[0, 0], [6, 6]]}) is True
+        assert bus.put(3, "path", path) is True
+        assert bus.put(3, "path", dict(path)) is False
+        assert bus.put(3, "path", {"points": [[0, 0], [6, 6]]}) is True
         assert col.wait(lambda items: len(items) >= 2)
     assert [decoded(s)["points"][1] for s in col.items] == [[5, 5], [6, 6]]
     assert bus.stats().path_unchanged == 1 and bus.stats().puts_path == 2
@@ -409,22 +436,37 @@ def test_commands_reply_results_and_errors_and_keep_serving(bus, endpoint):
     cfg = BusConfig.client((endpoint,), fleet="test")
     with FleetBus(cfg) as console:
         assert send_command(console, None, {"verb": "hold", "sysid": 2}, WAIT_S) == {
-            "ok": True, "result": {"did": "hold", "sysid": 2}}
+            "ok": True,
+            "result": {"did": "hold", "sysid": 2},
+        }
         assert send_command(console, None, {"verb": "boom", "sysid": 3}, WAIT_S) == {
-            "ok": False, "error": {"type": "ValueError", "message": "sysid=3: cannot boom"}}
+            "ok": False,
+            "error": {"type": "ValueError", "message": "sysid=3: cannot boom"},
+        }
         bad = send_command(console, None, {"verb": "bad_result"}, WAIT_S)
         assert bad["ok"] is False and bad["error"]["type"] == "BusPayloadError"
-        raw = [json.loads(r.ok.payload.to_bytes()) for r in console.session.get(
-            "oceano/test/command", payload=b"{not json", timeout=WAIT_S)]
+        raw = [
+            json.loads(r.ok.payload.to_bytes())
+            for r in console.session.get(
+                "oceano/test/command", payload=b"{not json", timeout=WAIT_S
+            )
+        ]
         assert raw[0]["ok"] is False and raw[0]["error"]["type"] == "CommandPayloadError"
         assert "JSON" in raw[0]["error"]["message"]
-        no_verb = [json.loads(r.ok.payload.to_bytes()) for r in console.session.get(
-            "oceano/test/command", payload=b'{"sysid": 1}', timeout=WAIT_S)]
+        no_verb = [
+            json.loads(r.ok.payload.to_bytes())
+            for r in console.session.get(
+                "oceano/test/command", payload=b'{"sysid": 1}', timeout=WAIT_S
+            )
+        ]
         assert no_verb[0]["error"]["type"] == "CommandPayloadError"
-        by_key = [(str(r.ok.key_expr), json.loads(r.ok.payload.to_bytes())) for r in
-                  console.session.get("oceano/test/command/status", timeout=WAIT_S)]
-        assert by_key == [("oceano/test/command/status",
-                           {"ok": True, "result": {"did": "status", "sysid": None}})]
+        by_key = [
+            (str(r.ok.key_expr), json.loads(r.ok.payload.to_bytes()))
+            for r in console.session.get("oceano/test/command/status", timeout=WAIT_S)
+        ]
+        assert by_key == [
+            ("oceano/test/command/status", {"ok": True, "result": {"did": "status", "sysid": None}})
+        ]
         # A sweep of the whole key space is not a command: no reply from the command side.
         sweep = list(console.session.get("oceano/test/**", timeout=WAIT_S))
         assert [r.ok for r in sweep if r.ok is not None and "command" in str(r.ok.key_expr)] == []
@@ -444,23 +486,38 @@ def test_json_depth_counts_nesting_outside_strings():
 
 def test_oversized_and_too_deep_commands_are_refused_unparsed(bus, endpoint):
     bus.serve_commands(_handler)
-    deep_ok = b'{"verb": "hold", "a": ' + b"[" * (MAX_COMMAND_DEPTH - 1) + b"]" * (MAX_COMMAND_DEPTH - 1) + b"}"
-    too_deep = b'{"verb": "hold", "a": ' + b"[" * MAX_COMMAND_DEPTH + b"]" * MAX_COMMAND_DEPTH + b"}"
+    deep_ok = (
+        b'{"verb": "hold", "a": '
+        + b"[" * (MAX_COMMAND_DEPTH - 1)
+        + b"]" * (MAX_COMMAND_DEPTH - 1)
+        + b"}"
+    )
+    too_deep = (
+        b'{"verb": "hold", "a": ' + b"[" * MAX_COMMAND_DEPTH + b"]" * MAX_COMMAND_DEPTH + b"}"
+    )
     cases = [
-        (b'{"verb": "hold", "pad": "' + b"x" * (20 * 1024 * 1024) + b'"}', f"bound of {MAX_COMMAND_BYTES} bytes"),
+        (
+            b'{"verb": "hold", "pad": "' + b"x" * (20 * 1024 * 1024) + b'"}',
+            f"bound of {MAX_COMMAND_BYTES} bytes",
+        ),
         (b"[" * 100_000 + b"]" * 100_000, f"bound of {MAX_COMMAND_BYTES} bytes"),
         (b"[" * 60_000, f"nests 60000 levels deep: over the bound of {MAX_COMMAND_DEPTH} levels"),
         (too_deep, f"nests {MAX_COMMAND_DEPTH + 1} levels deep"),
     ]
     with client(endpoint) as c:
         for payload, said in cases:
-            replies = [json.loads(r.ok.payload.to_bytes()) for r in c.get(
-                "oceano/test/command", payload=payload, timeout=WAIT_S) if r.ok is not None]
+            replies = [
+                json.loads(r.ok.payload.to_bytes())
+                for r in c.get("oceano/test/command", payload=payload, timeout=WAIT_S)
+                if r.ok is not None
+            ]
             assert len(replies) == 1 and replies[0]["ok"] is False
             assert replies[0]["error"]["type"] == "CommandRefused", replies[0]
             assert said in replies[0]["error"]["message"]
-        at_bound = [json.loads(r.ok.payload.to_bytes()) for r in c.get(
-            "oceano/test/command", payload=deep_ok, timeout=WAIT_S)]
+        at_bound = [
+            json.loads(r.ok.payload.to_bytes())
+            for r in c.get("oceano/test/command", payload=deep_ok, timeout=WAIT_S)
+        ]
         assert at_bound == [{"ok": True, "result": {"did": "hold", "sysid": None}}]
         assert send_command(c, "test", {"verb": "resume"}, WAIT_S)["ok"] is True
     stats = bus.stats()
@@ -503,7 +560,9 @@ def test_asyncio_handler_runs_on_the_loop_and_times_out(bus, endpoint):
     try:
         bus.serve_commands(asyncio_handler(loop, handle, timeout_s=0.3))
         assert send_command(bus, None, {"verb": "fast"}, WAIT_S) == {
-            "ok": True, "result": {"verb": "fast"}}
+            "ok": True,
+            "result": {"verb": "fast"},
+        }
         slow = send_command(bus, None, {"verb": "slow"}, WAIT_S)
         assert slow["ok"] is False and slow["error"]["type"] == "CommandTimeout"
         assert seen_threads == [thread, thread]
@@ -551,13 +610,15 @@ def test_stuck_subscriber_does_not_block_puts_and_the_bus_keeps_serving(endpoint
                 assert bus.stats().puts_state == n_puts
                 # The stuck console still holds its first sample, yet the bus answers
                 # queries and a healthy console keeps receiving.
-                latest = [decoded(r.ok) for r in good.get("oceano/test/vessel/*/state",
-                                                          timeout=WAIT_S)]
+                latest = [
+                    decoded(r.ok) for r in good.get("oceano/test/vessel/*/state", timeout=WAIT_S)
+                ]
                 assert [p["n"] for p in latest] == [n_puts - 1]
                 deadline = time.monotonic() + WAIT_S
                 n = n_puts
                 while not col.wait(
-                        lambda items: bool(items) and decoded(items[-1])["n"] >= n_puts, 0.05):
+                    lambda items: bool(items) and decoded(items[-1])["n"] >= n_puts, 0.05
+                ):
                     bus.put_state(1, {**payload, "n": n})
                     n += 1
                     assert time.monotonic() < deadline

@@ -25,9 +25,16 @@ class _Clock:
 
 
 def _vessel(vid: int, pid: int) -> VesselRecord:
-    pts = np.column_stack((np.arange(POINTS, dtype=float), np.full(POINTS, float(pid)), np.zeros(POINTS)))
-    return VesselRecord(vid, "oceano", pid + 1, {"x_m": float(pid)},
-                        PathRecord(pid, pts, 0, 40, 10, {"path_id": pid, "points": POINTS}))
+    pts = np.column_stack(
+        (np.arange(POINTS, dtype=float), np.full(POINTS, float(pid)), np.zeros(POINTS))
+    )
+    return VesselRecord(
+        vid,
+        "oceano",
+        pid + 1,
+        {"x_m": float(pid)},
+        PathRecord(pid, pts, 0, 40, 10, {"path_id": pid, "points": POINTS}),
+    )
 
 
 def test_the_state_dbs_wal_stays_under_a_bound_over_many_writes(tmp_path: Path) -> None:
@@ -60,7 +67,9 @@ def test_a_repeated_warning_is_said_once_per_window_with_its_count(caplog) -> No
             clock.t = float(k)
             said.warning("ENOSPC", "state DB %s: disk full", "gcs.db")
             if k == 30:
-                said.warning("EIO", "state DB %s: I/O error", "gcs.db")  # another kind: said at once
+                said.warning(
+                    "EIO", "state DB %s: I/O error", "gcs.db"
+                )  # another kind: said at once
     assert [r.getMessage() for r in caplog.records] == [
         "state DB gcs.db: disk full",
         "state DB gcs.db: I/O error",
@@ -86,7 +95,9 @@ def test_a_tlog_on_a_full_device_says_so_once_a_minute_with_the_count(caplog) ->
     w.close()
 
 
-def test_a_reader_holding_the_wal_delays_the_checkpoint_without_blocking_writes(tmp_path: Path) -> None:
+def test_a_reader_holding_the_wal_delays_the_checkpoint_without_blocking_writes(
+    tmp_path: Path,
+) -> None:
     import sqlite3
 
     db = tmp_path / "gcs.db"

@@ -6,14 +6,21 @@ from pathlib import Path
 
 import pytest
 
+import dialect as mav
 from dialect.stream import Encoder
-from dialect._generated import oceano as mav
 from gcs.config import ConfigError, config_from_dict, load_config
-from gcs.linkplan import (DEFAULT_STEPS, HEARTBEAT_BYTES, LinkPlanError, VesselTraffic, plan_channel, price_batches,
-                          telemetry_frame_bytes)
+from gcs.link.urls import LinkUrlError, parse_url
+from gcs.linkplan import (
+    DEFAULT_STEPS,
+    HEARTBEAT_BYTES,
+    LinkPlanError,
+    VesselTraffic,
+    plan_channel,
+    price_batches,
+    telemetry_frame_bytes,
+)
 from gcs.registry import DuplicateSysid, Registry, VesselLost
 from gcs.tlog import TlogError, TlogWriter, read_tlog
-from gcs.link.urls import LinkUrlError, parse_url
 
 
 @pytest.mark.parametrize("n", [1, 3, 5, 8, 12])
@@ -21,8 +28,13 @@ def test_plan_fits_the_cycle_and_slots_do_not_overlap(n: int) -> None:
     plan = plan_channel([VesselTraffic(i) for i in range(1, n + 1)])
     assert plan.utilisation <= 1.0
     beacon_s = HEARTBEAT_BYTES / plan.bytes_per_s  # vessels time their slots from the beacon's end
-    edges = sorted([(0.0, plan.gcs_slot_s), (beacon_s + plan.join_start_s, beacon_s + plan.join_start_s + plan.join_len_s)]
-                   + [(beacon_s + s.start_s, beacon_s + s.start_s + s.len_s) for s in plan.slots])
+    edges = sorted(
+        [
+            (0.0, plan.gcs_slot_s),
+            (beacon_s + plan.join_start_s, beacon_s + plan.join_start_s + plan.join_len_s),
+        ]
+        + [(beacon_s + s.start_s, beacon_s + s.start_s + s.len_s) for s in plan.slots]
+    )
     for (a0, a1), (b0, b1) in zip(edges, edges[1:]):
         assert a1 <= b0 + 5e-4  # slot times go on the wire in whole ms
     assert edges[-1][1] <= plan.cycle_s + 1e-9
@@ -116,14 +128,16 @@ def test_config_errors_name_file_and_key(tmp_path: Path) -> None:
     p.write_text('[[link]]\nurl = "tpc:1:2"\n')
     with pytest.raises(ConfigError, match=r"link\[0\].url"):
         load_config(p)
-    p.write_text('fleet = \n')
+    p.write_text("fleet = \n")
     with pytest.raises(ConfigError, match="line 1"):
         load_config(p)
     with pytest.raises(ConfigError, match="unknown key"):
         config_from_dict({"flete": "x"})
     with pytest.raises(ConfigError, match=r"mission\[0\].file"):
         config_from_dict({"mission": [{"sysid": 1, "file": "nope.toml"}]}, base=tmp_path)
-    cfg = config_from_dict({"origin": {"lat_deg": 57.0, "lon_deg": 9.9}, "link": [{"url": "udpin:0.0.0.0:0"}]})
+    cfg = config_from_dict(
+        {"origin": {"lat_deg": 57.0, "lon_deg": 9.9}, "link": [{"url": "udpin:0.0.0.0:0"}]}
+    )
     assert cfg.origin.lat_deg == 57.0 and cfg.links[0].url == "udpin:0.0.0.0:0"
 
 

@@ -8,8 +8,8 @@ import time
 
 import pytest
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig
@@ -20,14 +20,18 @@ from gcs.service import GcsService
 
 def _gcs_heartbeat(enc: Encoder | None = None) -> bytes:
     enc = enc or Encoder(255, 190)
-    return enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    return enc.encode(
+        mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+    )
 
 
 # ------------------------------------------------------------------------------ sans-IO
 def test_only_a_valid_frame_admits_a_peer() -> None:
     t = PeerTable()
     assert t.receive(("h", 1), b"\x00", 0.0) == [PeerRefused(("h", 1), "no valid MAVLink frame")]
-    assert t.receive(("h", 2), _gcs_heartbeat()[:-1], 0.0)[0].reason == "no valid MAVLink frame"  # CRC cut
+    assert (
+        t.receive(("h", 2), _gcs_heartbeat()[:-1], 0.0)[0].reason == "no valid MAVLink frame"
+    )  # CRC cut
     assert t.receive(("h", 3), b"junk" + _gcs_heartbeat(), 0.0) == [PeerAdmitted(("h", 3))]
     assert t.peers == [("h", 3)] and (t.stats.refused, t.stats.admitted) == (2, 1)
     assert t.receive(("h", 3), b"\x00", 0.1) == []  # a known peer's odd datagram changes nothing
@@ -89,11 +93,15 @@ def test_a_signing_table_admits_clients_by_an_authenticated_frame_and_caps_the_u
     for host in range(20):  # 20 hosts' unsigned sockets, all active
         for port in range(4):
             t.offer((f"u{host}", port), False, 0.0)
-    assert len(t) == 8 and t.stats.refused_unsigned == 72 and not any(t.is_signed(p) for p in t.peers)
+    assert (
+        len(t) == 8 and t.stats.refused_unsigned == 72 and not any(t.is_signed(p) for p in t.peers)
+    )
     for k in range(16):  # sixteen operators, signed: every one gets in, the unsigned make room
         assert t.offer(("op", k), True, 0.1)[-1] == PeerAdmitted(("op", k))
     assert len(t) == 16 and all(t.is_signed(p) for p in t.peers) and t.stats.evicted == 8
-    assert t.offer(("u0", 9), False, 0.2) == [PeerRefused(("u0", 9), "16 active peers")]  # none pushed out
+    assert t.offer(("u0", 9), False, 0.2) == [
+        PeerRefused(("u0", 9), "16 active peers")
+    ]  # none pushed out
     assert t.offer(("op", 99), True, 0.2) == [PeerRefused(("op", 99), "16 active signed peers")]
     assert t.offer(("op", 99), True, 2.0)[-1] == PeerAdmitted(("op", 99))  # once one is quiet
     assert t.offer(("z", 1), None, 2.0) == [PeerRefused(("z", 1), "no valid MAVLink frame")]
@@ -107,14 +115,19 @@ def test_an_unsigned_newcomer_never_pushes_out_a_signed_peer_even_a_quiet_one() 
     assert len(t) == 4 and all(t.is_signed(p) for p in t.peers)
     t.expire(5.0)  # all forgotten at last: room for readers, up to their share
     assert [t.offer(("u", k), False, 5.1)[-1] for k in range(3)] == [
-        PeerAdmitted(("u", 0)), PeerAdmitted(("u", 1)), PeerRefused(("u", 2), "2 active unsigned peers")]
+        PeerAdmitted(("u", 0)),
+        PeerAdmitted(("u", 1)),
+        PeerRefused(("u", 2), "2 active unsigned peers"),
+    ]
 
 
 def test_a_signing_table_without_readers_refuses_every_unsigned_peer() -> None:
     t = PeerTable(signed=True, max_unsigned=0)
     assert t.offer(("h", 1), False, 0.0) == [PeerRefused(("h", 1), "not signed")]
     assert t.offer(("h", 1), True, 0.1) == [PeerAdmitted(("h", 1))]
-    assert t.offer(("h", 1), False, 3.0) == [] and t.expire(4.0) == []  # a known client's unsigned beat keeps it
+    assert (
+        t.offer(("h", 1), False, 3.0) == [] and t.expire(4.0) == []
+    )  # a known client's unsigned beat keeps it
     assert (t.stats.refused, t.stats.refused_unsigned) == (1, 1)
 
 
@@ -131,7 +144,11 @@ def test_udpin_answers_a_ground_station_only_and_stops_after_silence() -> None:
         return time.monotonic() + offset[0]
 
     out_port = free_udp_port()
-    cfg = GcsConfig(fleet="t", links=(LinkConfig("udpin:127.0.0.1:0"),), mavlink_out=f"udpin:127.0.0.1:{out_port}")
+    cfg = GcsConfig(
+        fleet="t",
+        links=(LinkConfig("udpin:127.0.0.1:0"),),
+        mavlink_out=f"udpin:127.0.0.1:{out_port}",
+    )
 
     def drain(s: socket.socket) -> list[bytes]:
         got = []

@@ -31,9 +31,25 @@ BOUND_B_PER_SAMPLE = 1.0
 
 def _frame(enc: Encoder, n: int, end_ms: int, noise: np.ndarray) -> bytes:
     period_ms = 1000 // RATE_HZ
-    return enc.encode(SampleBatch(tuple(
-        VesselSample(end_ms - (BATCH - 1 - k) * period_ms, 10.0 * n + 0.4 * end_ms / 1000 + noise[k, 0],
-                     5.0 + noise[k, 1], 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL) for k in range(BATCH))))
+    return enc.encode(
+        SampleBatch(
+            tuple(
+                VesselSample(
+                    end_ms - (BATCH - 1 - k) * period_ms,
+                    10.0 * n + 0.4 * end_ms / 1000 + noise[k, 0],
+                    5.0 + noise[k, 1],
+                    0.4,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    Valid.ALL,
+                )
+                for k in range(BATCH)
+            )
+        )
+    )
 
 
 def _drive(core: GcsCore, encs: list[Encoder], first_s: int, seconds: int, rng) -> int:
@@ -44,7 +60,9 @@ def _drive(core: GcsCore, encs: list[Encoder], first_s: int, seconds: int, rng) 
         noise = rng.normal(0, 0.5, (n, BATCH, 2))
         for i, enc in enumerate(encs):
             t = s + i / n
-            core.receive("l", ("127.0.0.1", 20000 + i), _frame(enc, i + 1, int((t + 10) * 1000), noise[i]), t)
+            core.receive(
+                "l", ("127.0.0.1", 20000 + i), _frame(enc, i + 1, int((t + 10) * 1000), noise[i]), t
+            )
             if i % 10 == 0:
                 core.tick(t)
     return n * seconds * BATCH
@@ -75,7 +93,9 @@ def test_core_holds_no_bytes_per_sample() -> None:
         tracemalloc.stop()
     assert core.stats["samples"] == (t + seconds) * vessels * BATCH  # every sample was fused
     held = _held_b(before, after)
-    assert held / sent < BOUND_B_PER_SAMPLE, f"{held} B held after {sent} samples: {held / sent:.1f} B a sample"
+    assert held / sent < BOUND_B_PER_SAMPLE, (
+        f"{held} B held after {sent} samples: {held / sent:.1f} B a sample"
+    )
 
 
 def test_sample_ages_keep_a_fixed_ring_of_the_latest() -> None:
@@ -95,7 +115,10 @@ def test_a_forgotten_vessel_leaves_nothing_in_the_fusion() -> None:
     """A stock boat gone for the retention time: its filter slot is freed and its kind forgotten,
     so a vessel that comes back later with that id starts as any new vessel (an oceano boat)."""
     fusion = Fusion()
-    samples = [VesselSample(1000 + 200 * k, 0.4 * k, 5.0, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL) for k in range(5)]
+    samples = [
+        VesselSample(1000 + 200 * k, 0.4 * k, 5.0, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL)
+        for k in range(5)
+    ]
     fusion.set_kind(7, "standard")
     assert len(fusion.fuse({7: samples})) == 5
     assert (fusion.filter.indices.size, fusion.standard_filter.indices.size) == (0, 1)

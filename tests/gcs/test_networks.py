@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs import vessel_id
@@ -83,7 +83,12 @@ def test_each_network_gets_its_own_beacon_plan_and_targets() -> None:
         assert len(beacons) == 2 and {b.sysid for b in beacons} == {255}
         plans = [f.message for f in frames if f.message.msgname == "OCEANO_LINK_PLAN"]
         # Each vessel's own plan, or one plan for the vessels of its slot_order (two found at once).
-        addressed = {s for p in plans for s in (dm.LinkPlan.from_mavlink(p).slot_order or (p.target_system,)) if s}
+        addressed = {
+            s
+            for p in plans
+            for s in (dm.LinkPlan.from_mavlink(p).slot_order or (p.target_system,))
+            if s
+        }
         assert addressed == set([5, 6][:n_boats])
         assert {p.plan_id for p in plans} == {core.plans[0 if link == "radio0" else 1].plan_id}
     # Commands name the vessel id; the frame names the system id on that vessel's network.
@@ -92,26 +97,45 @@ def test_each_network_gets_its_own_beacon_plan_and_targets() -> None:
     result, _ = core.command({"verb": "hold", "vessel": 1006}, 0.1)
     assert result["vessel"] == 1006 and result["sysid"] == 6
     enc = Encoder(6, 1)
-    for msgid, ref in ((mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0), (mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN,
-                                                               core.plans[1].plan_id)):
+    for msgid, ref in (
+        (mav.MAVLINK_MSG_ID_OCEANO_ORIGIN, 0),
+        (mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN, core.plans[1].plan_id),
+    ):
         core.receive("radio1", "b", enc.encode(dm.UplinkAck(msgid, ref, dm.Result.ACCEPTED)), 0.2)
     acts = core.tick(1.0) + core.tick(2.0) + core.tick(3.0)
-    cmds = [(a.link, f.message) for a in acts for f in _decode([a]) if f.message.msgname == "COMMAND_LONG"]
+    cmds = [
+        (a.link, f.message)
+        for a in acts
+        for f in _decode([a])
+        if f.message.msgname == "COMMAND_LONG"
+    ]
     assert cmds and {(link, c.target_system, c.command) for link, c in cmds} == {
-        ("radio1", 6, mav.MAV_CMD_DO_SET_MODE)}
+        ("radio1", 6, mav.MAV_CMD_DO_SET_MODE)
+    }
     status, _ = core.command({"verb": "status"}, 4.0)
     assert set(status["plans"]) == {"0", "1"} and status["plans"]["1"]["vessels"] == 2
-    assert {(v["vessel"], v["network"], v["sysid"]) for v in status["vessels"]} == {(5, 0, 5), (1005, 1, 5),
-                                                                                     (1006, 1, 6)}
+    assert {(v["vessel"], v["network"], v["sysid"]) for v in status["vessels"]} == {
+        (5, 0, 5),
+        (1005, 1, 5),
+        (1006, 1, 6),
+    }
 
 
 def test_link_network_from_the_command_line_and_the_config_file() -> None:
-    assert LinkConfig.from_arg("udpin:0.0.0.0:14551?network=2") == LinkConfig("udpin:0.0.0.0:14551", "oceano", 2)
+    assert LinkConfig.from_arg("udpin:0.0.0.0:14551?network=2") == LinkConfig(
+        "udpin:0.0.0.0:14551", "oceano", 2
+    )
     assert LinkConfig.from_arg("udpin:0.0.0.0:14551").network == 0
-    for bad in ("udpin:0.0.0.0:14551?network=x", "udpin:0.0.0.0:14551?net=1", "udpin:0.0.0.0:1?network=1000"):
+    for bad in (
+        "udpin:0.0.0.0:14551?network=x",
+        "udpin:0.0.0.0:14551?net=1",
+        "udpin:0.0.0.0:1?network=1000",
+    ):
         with pytest.raises(ConfigError, match="network"):
             LinkConfig.from_arg(bad)
-    cfg = config_from_dict({"link": [{"url": "udpin:0.0.0.0:14550"}, {"url": "udpin:0.0.0.0:14551", "network": 1}]})
+    cfg = config_from_dict(
+        {"link": [{"url": "udpin:0.0.0.0:14550"}, {"url": "udpin:0.0.0.0:14551", "network": 1}]}
+    )
     assert [lc.network for lc in cfg.links] == [0, 1]
     with pytest.raises(ConfigError, match=r"link\[0\]\.network = -1"):
         config_from_dict({"link": [{"url": "udpin:0.0.0.0:14550", "network": -1}]}, "gcs.toml")

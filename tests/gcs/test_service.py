@@ -10,20 +10,27 @@ from pathlib import Path
 
 import zenoh
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import BusConfig, FleetBus
 from gcs.config import GcsConfig, LinkConfig
+from gcs.demo import free_tcp_port
 from gcs.replay import replay_states
 from gcs.service import GcsService
-from gcs.demo import free_tcp_port
 
 
-async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -> tuple[GcsService, list]:
-    cfg = GcsConfig(fleet="t", links=(LinkConfig("udpin:127.0.0.1:0"),), mavlink_out=f"udpout:127.0.0.1:{out_port}",
-                    tlog=str(tmp_path / "gcs.tlog"), states_out=str(tmp_path / "states.jsonl"))
+async def _scenario(
+    tmp_path: Path, zport: int, out_port: int, received: dict
+) -> tuple[GcsService, list]:
+    cfg = GcsConfig(
+        fleet="t",
+        links=(LinkConfig("udpin:127.0.0.1:0"),),
+        mavlink_out=f"udpout:127.0.0.1:{out_port}",
+        tlog=str(tmp_path / "gcs.tlog"),
+        states_out=str(tmp_path / "states.jsonl"),
+    )
     stop = asyncio.Event()
     with FleetBus(BusConfig(fleet="t", listen=(f"tcp/127.0.0.1:{zport}",))) as bus:
         service = GcsService(cfg, bus=bus)
@@ -40,7 +47,9 @@ async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -
             sub = session.declare_subscriber(
                 "oceano/t/vessel/*/state",
                 lambda sample: received.setdefault(str(sample.key_expr), []).append(
-                    json.loads(sample.payload.to_bytes())))
+                    json.loads(sample.payload.to_bytes())
+                ),
+            )
             # Warm up until the subscription has reached the router (it propagates asynchronously).
             warm = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             warm_enc = Encoder(9, 1)
@@ -55,7 +64,7 @@ async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -
             encs = {sysid: Encoder(sysid, 1) for sysid in boats}
             for k in range(0, 60, 5):
                 for sysid, s in boats.items():
-                    batch = dm.SampleBatch(tuple(samples[k:k + 5]))
+                    batch = dm.SampleBatch(tuple(samples[k : k + 5]))
                     s.sendto(encs[sysid].encode(batch), (host, port))
                     s.sendto(b"\xfd\x05garbage", (host, port))  # bad input on the same link
                 await asyncio.sleep(0.15)  # 12 batches over 1.8 s: at least one whole 1 s cycle
@@ -104,11 +113,19 @@ def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> N
         reader.join()
         out.close()
     # Every estimate of both boats reached the Zenoh subscriber.
-    assert {k: len(v) for k, v in received.items()} == {"oceano/t/vessel/1/state": 60, "oceano/t/vessel/2/state": 60}
+    assert {k: len(v) for k, v in received.items()} == {
+        "oceano/t/vessel/1/state": 60,
+        "oceano/t/vessel/2/state": 60,
+    }
     assert received["oceano/t/vessel/1/state"][-1]["schema"] == "oceano.state/1"
     assert service.core.stats["bad_frames"] >= 12
     # The boats heard the beacon and their setup uplink.
-    names = {e.message.msgname for d in uplink for e in FrameParser(datagram=True).feed(d) if isinstance(e, Frame)}
+    names = {
+        e.message.msgname
+        for d in uplink
+        for e in FrameParser(datagram=True).feed(d)
+        if isinstance(e, Frame)
+    }
     # (within the run's ~1.8 s: the beacon, the join window, the origins; the link plans follow
     # in the next cycle when the join window took the room of the second)
     assert {"HEARTBEAT", "OCEANO_ORIGIN", "OCEANO_JOIN_WINDOW"} <= names, names
@@ -116,7 +133,11 @@ def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> N
     systems = {f.sysid for f in frames if f.message.msgname == "HEARTBEAT"}
     assert systems == {1, 2, 9}
     gpi = [f.message for f in frames if f.message.msgname == "GLOBAL_POSITION_INT" and f.sysid == 1]
-    assert gpi and all(f.message.type == mav.MAV_TYPE_SURFACE_BOAT for f in frames if f.message.msgname == "HEARTBEAT")
+    assert gpi and all(
+        f.message.type == mav.MAV_TYPE_SURFACE_BOAT
+        for f in frames
+        if f.message.msgname == "HEARTBEAT"
+    )
     last = received["oceano/t/vessel/1/state"][-1]
     assert abs(gpi[-1].lat * 1e-7 - last["lat_deg"]) < 1e-4
     # Replaying the tlog gives the same fused states.
@@ -128,4 +149,9 @@ def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> N
     assert len(replayed) == len(live) == 120
     for a, b in zip(live, replayed):
         assert (a["sysid"], a["t_s"], a["x_m"], a["y_m"], a["sigma_pos_m"]) == (
-            b["sysid"], b["t_s"], b["x_m"], b["y_m"], b["sigma_pos_m"])
+            b["sysid"],
+            b["t_s"],
+            b["x_m"],
+            b["y_m"],
+            b["sigma_pos_m"],
+        )

@@ -13,8 +13,15 @@ from dialect.budget import ARDUPILOT_STREAM_HZ, REDUCED_STREAM_HZ, LinkParams, s
 from dialect.messages import Valid, VesselSample
 from gcs.core import CommandError, CoreConfig, Drive, GcsCore, Publish
 from gcs.linkplan import VesselTraffic, plan_channel
-from gcs.standard import (SampleBuilder, StandardError, StandardMission, decimate, link_timeout_s, mavsdk_url,
-                          mission_items)
+from gcs.standard import (
+    SampleBuilder,
+    StandardError,
+    StandardMission,
+    decimate,
+    link_timeout_s,
+    mavsdk_url,
+    mission_items,
+)
 from planner import GeoOrigin, to_geodetic
 
 ORIGIN = GeoOrigin(57.0525, 9.9270, 0.0)
@@ -22,8 +29,14 @@ ORIGIN = GeoOrigin(57.0525, 9.9270, 0.0)
 
 def _gpi(t_ms, x, y, ve, vn, hdg_cdeg=65535):
     lat, lon = to_geodetic(np.array([x]), np.array([y]), ORIGIN)
-    return {"time_boot_ms": t_ms, "lat": int(round(float(lat[0]) * 1e7)), "lon": int(round(float(lon[0]) * 1e7)),
-            "vx": int(round(vn * 100)), "vy": int(round(ve * 100)), "hdg": hdg_cdeg}
+    return {
+        "time_boot_ms": t_ms,
+        "lat": int(round(float(lat[0]) * 1e7)),
+        "lon": int(round(float(lon[0]) * 1e7)),
+        "vx": int(round(vn * 100)),
+        "vy": int(round(ve * 100)),
+        "hdg": hdg_cdeg,
+    }
 
 
 def test_a_position_report_with_fresh_attitude_gives_position_velocity_heading_and_yaw_rate():
@@ -57,8 +70,10 @@ def test_fresh_scaled_imu_gives_body_accelerations_forward_and_to_port():
 
 
 def test_no_fix_clears_the_position_bits():
-    s = SampleBuilder(ORIGIN).on_message("GLOBAL_POSITION_INT", {"time_boot_ms": 1, "lat": 0, "lon": 0, "vx": 0,
-                                                                 "vy": 0, "hdg": 65535})
+    s = SampleBuilder(ORIGIN).on_message(
+        "GLOBAL_POSITION_INT",
+        {"time_boot_ms": 1, "lat": 0, "lon": 0, "vx": 0, "vy": 0, "hdg": 65535},
+    )
     assert not s.valid & (Valid.X | Valid.Y) and s.valid & Valid.VX
 
 
@@ -74,7 +89,9 @@ def test_decimation_keeps_ends_in_order_and_bounds_gaps(n, every, turn):
 
 def test_decimation_keeps_turns_and_thins_straights():
     straight = np.column_stack((np.arange(0, 100, 2.0), np.zeros(50)))
-    arc = np.array([[98 + 20 * math.sin(a), 20 - 20 * math.cos(a)] for a in np.linspace(0.1, math.pi, 30)])
+    arc = np.array(
+        [[98 + 20 * math.sin(a), 20 - 20 * math.cos(a)] for a in np.linspace(0.1, math.pi, 30)]
+    )
     idx = decimate(np.vstack((straight, arc)), every=10, max_turn_rad=0.35)
     assert sum(i < 50 for i in idx) <= 6  # 50 points on the straight
     assert sum(i >= 50 for i in idx) >= 8  # the half circle keeps its shape (pi / 0.35 ~ 9)
@@ -96,7 +113,9 @@ def test_windows_are_uploaded_as_the_boat_nears_their_end_and_it_finishes():
     m.on_uploaded(True, 2.0)
     assert m.last_ack_delay_s == 2.0 and m.held_end == 71
     items = mission_items(up, (57.0, 9.9))
-    assert [it[0] for it in items] == list(range(9)) and items[1][3] == 1  # home, then item 1 current
+    assert [it[0] for it in items] == list(range(9)) and items[1][
+        3
+    ] == 1  # home, then item 1 current
     for seq in range(1, 6):
         m.on_reached(seq)
     assert m.next_upload(3.0) is None  # 3 waypoints still ahead
@@ -145,7 +164,9 @@ def _flying_window_two(m: StandardMission):
 def test_a_window_whose_ack_was_lost_is_taken_from_the_boats_reports():
     m = _mission(retry_s=5.0)
     up = _flying_window_two(m)
-    m.on_uploaded(False, 3.0)  # MAVSDK gave up waiting for the MISSION_ACK; the boat took the window
+    m.on_uploaded(
+        False, 3.0
+    )  # MAVSDK gave up waiting for the MISSION_ACK; the boat took the window
     assert m.window.first_k == 0 and m.failures == 1
     assert m.on_current(2)  # item 2 of the new window: the old one could only say 7 or more
     assert m.window is up and m.acks_inferred == 1 and m.current_k == 7
@@ -186,8 +207,21 @@ def test_the_budget_prices_a_stock_boat_and_the_reduced_rates_cost_less():
 
 
 def _samples(t0_ms, n, x0=0.0):
-    return [VesselSample(t0_ms + 500 * k, x0 + k, 0.0, 2.0, 0.0, math.nan, math.nan, 0.0, 0.0,
-                         valid=Valid.ALL & ~(Valid.AX | Valid.AY)) for k in range(n)]
+    return [
+        VesselSample(
+            t0_ms + 500 * k,
+            x0 + k,
+            0.0,
+            2.0,
+            0.0,
+            math.nan,
+            math.nan,
+            0.0,
+            0.0,
+            valid=Valid.ALL & ~(Valid.AX | Valid.AY),
+        )
+        for k in range(n)
+    ]
 
 
 def test_core_ingests_a_standard_vessel_fuses_it_and_sends_it_no_oceano_uplink():
@@ -196,12 +230,20 @@ def test_core_ingests_a_standard_vessel_fuses_it_and_sends_it_no_oceano_uplink()
     assert core.vessels[7].kind == "standard" and core.registry.vessels[7].kind == "standard"
     assert core.plan is not None and core.plan.slots == () and core.plan.contention_s > 0
     states = [a for a in core.flush() if isinstance(a, Publish)]
-    assert len(states) == 4 and states[-1].payload["kind"] == "standard" and states[-1].payload["mode"] == "HOLD"
+    assert (
+        len(states) == 4
+        and states[-1].payload["kind"] == "standard"
+        and states[-1].payload["mode"] == "HOLD"
+    )
     assert states[-1].payload["x_m"] == pytest.approx(3.0, abs=0.5)
     ticks = [a for t in np.arange(0.0, 3.0, 0.1) for a in core.tick(float(t))]
-    assert not any(type(a).__name__ == "Send" for a in ticks + acts)  # no beacon, origin or plan for it
-    _, actions = core.command({"verb": "assign", "sysid": 7, "waypoints": [[0, 0], [200, 0], [200, 60]],
-                               "start": True}, 3.0)
+    assert not any(
+        type(a).__name__ == "Send" for a in ticks + acts
+    )  # no beacon, origin or plan for it
+    _, actions = core.command(
+        {"verb": "assign", "sysid": 7, "waypoints": [[0, 0], [200, 0], [200, 60]], "start": True},
+        3.0,
+    )
     assert [a for a in actions if isinstance(a, Drive)] == [Drive(7, "arm"), Drive(7, "mode", 10)]
     assert isinstance(core.vessels[7].path, StandardMission)
     _, hold = core.command({"verb": "hold", "sysid": 7}, 3.1)

@@ -9,10 +9,15 @@ import time
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Encoder
 from gcs.demo import free_udp_port
-from gcs.standard import MAVSDK_DEFAULT_TIMEOUT_S, StandardError, set_transfer_timeout, transfer_timeout_s
+from gcs.standard import (
+    MAVSDK_DEFAULT_TIMEOUT_S,
+    StandardError,
+    set_transfer_timeout,
+    transfer_timeout_s,
+)
 
 
 def test_the_timeout_is_the_protocols_in_link_time_and_never_below_mavsdks() -> None:
@@ -36,9 +41,19 @@ async def _upload_to_a_boat_that_never_answers(timeout_s: float | None) -> float
 
     async def heartbeats() -> None:  # the boat's side: alive, and deaf to the mission protocol
         while True:
-            sock.sendto(enc.encode(mav.MAVLink_heartbeat_message(
-                mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, mav.MAV_STATE_ACTIVE, 3)),
-                ("127.0.0.1", port))
+            sock.sendto(
+                enc.encode(
+                    mav.MAVLink_heartbeat_message(
+                        mav.MAV_TYPE_SURFACE_BOAT,
+                        mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                        0,
+                        0,
+                        mav.MAV_STATE_ACTIVE,
+                        3,
+                    )
+                ),
+                ("127.0.0.1", port),
+            )
             await asyncio.sleep(0.1)
 
     beat = asyncio.ensure_future(heartbeats())

@@ -47,37 +47,59 @@ def test_a_tlog_rotated_mid_run_replays_to_the_live_fused_states(tmp_path: Path,
     encs = {sysid: Encoder(sysid, 1) for sysid in (1, 2, 9)}
     samples = realistic_samples(BATCHES * PER_BATCH)
     try:
-        with oceano_process("gcs", "--config", str(toml), "--link", f"udpin:127.0.0.1:{port}", "--no-zenoh",
-                            "--states-out", str(states), log=tmp_path / "gcs.log") as gcs:
+        with oceano_process(
+            "gcs",
+            "--config",
+            str(toml),
+            "--link",
+            f"udpin:127.0.0.1:{port}",
+            "--no-zenoh",
+            "--states-out",
+            str(states),
+            log=tmp_path / "gcs.log",
+        ) as gcs:
+
             def warmed() -> bool:  # until the GCS listens: frames before that are in neither record
                 sock.sendto(encs[9].encode(dm.SampleBatch(tuple(samples[:1]))), ("127.0.0.1", port))
                 return any(p["sysid"] == 9 for p in _states(states))
+
             wait_until(warmed, "the GCS to hear the warm-up boat", [gcs], timeout_s=60)
             for k in range(BATCHES):
                 for sysid in (1, 2):
-                    batch = dm.SampleBatch(tuple(samples[k * PER_BATCH:(k + 1) * PER_BATCH]))
+                    batch = dm.SampleBatch(tuple(samples[k * PER_BATCH : (k + 1) * PER_BATCH]))
                     sock.sendto(encs[sysid].encode(batch), ("127.0.0.1", port))
                 want = 2 * PER_BATCH * (k + 1)
-                wait_until(lambda: sum(p["sysid"] != 9 for p in _states(states)) >= want,
-                           f"{want} fused states", [gcs], timeout_s=60)
+                wait_until(
+                    lambda: sum(p["sysid"] != 9 for p in _states(states)) >= want,
+                    f"{want} fused states",
+                    [gcs],
+                    timeout_s=60,
+                )
         assert gcs.returncode == 0, (tmp_path / "gcs.log").read_text()[-2000:]
     finally:
         sock.close()
     live = _states(states)
     files = tlog_files(base)
     assert len(files) >= 3 and all(f.stat().st_size <= 1000 for f in files)
-    assert [e["file"] for e in map(json.loads, index_path(base).read_text().splitlines()) if e["closed"]] \
-        == [f.name for f in files]
-    assert main(["replay", "--states", "--config", str(toml), str(base)]) == 0  # oceano replay run.tlog
+    assert [
+        e["file"] for e in map(json.loads, index_path(base).read_text().splitlines()) if e["closed"]
+    ] == [f.name for f in files]
+    assert (
+        main(["replay", "--states", "--config", str(toml), str(base)]) == 0
+    )  # oceano replay run.tlog
     states_rotated = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert sum(p["sysid"] in (1, 2) for p in live) == 2 * BATCHES * PER_BATCH
     assert [_key(p) for p in states_rotated] == [_key(p) for p in live]
     assert main(["replay", "--config", str(toml), str(tmp_path)]) == 0  # the folder
-    assert f"{len(live)} fused states from {tmp_path} ({len(files)} files)" in capsys.readouterr().out
+    assert (
+        f"{len(live)} fused states from {tmp_path} ({len(files)} files)" in capsys.readouterr().out
+    )
     # The same records as one file: the same states.
     cfg = core_config(load_config(toml))
     one = tmp_path / "single" / "one.tlog"
     one.parent.mkdir()
     one.write_bytes(b"".join(f.read_bytes() for f in files))
-    assert len(list(read_tlog(one, strict=True))) == sum(len(list(read_tlog(f, strict=True))) for f in files)
+    assert len(list(read_tlog(one, strict=True))) == sum(
+        len(list(read_tlog(f, strict=True))) for f in files
+    )
     assert [_key(p) for p in replay_states(one, cfg)] == [_key(p) for p in live]

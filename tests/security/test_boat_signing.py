@@ -10,11 +10,10 @@ import time
 
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.signing import create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
 from simulator.vehicle import RoverMode
-
 from tests.procs import free_udp_port, sim_process
 
 pytestmark = pytest.mark.e2e
@@ -23,8 +22,19 @@ HB = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 
 
 
 def _set_mode(mode: RoverMode) -> mav.MAVLink_command_long_message:
-    return mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                            int(mode), 0, 0, 0, 0, 0)
+    return mav.MAVLink_command_long_message(
+        1,
+        1,
+        mav.MAV_CMD_DO_SET_MODE,
+        0,
+        mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        int(mode),
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 class Peer:
@@ -60,7 +70,9 @@ class Peer:
 
 
 def _mode_ack(f: Frame) -> bool:
-    return f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and f.message.command == mav.MAV_CMD_DO_SET_MODE
+    return (
+        f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and f.message.command == mav.MAV_CMD_DO_SET_MODE
+    )
 
 
 @pytest.mark.timeout(90)
@@ -70,9 +82,22 @@ def test_a_key_holder_a_year_ahead_cannot_lock_the_gcs_out_of_a_sitl_boat(tmp_pa
     port = free_udp_port()
     # The key holder signs the GCS's own stream (255, 190, link 0), a year ahead.
     gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key)
-    rogue = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key, clock=lambda: time.time() + YEAR_S)
-    with sim_process("--boats", "1", "--gcs", f"udpin:127.0.0.1:{port}", "--speed", "5",
-                     "--signing-key", str(key_file), "--duration", "3000", "--json") as proc:
+    rogue = Encoder(
+        255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key, clock=lambda: time.time() + YEAR_S
+    )
+    with sim_process(
+        "--boats",
+        "1",
+        "--gcs",
+        f"udpin:127.0.0.1:{port}",
+        "--speed",
+        "5",
+        "--signing-key",
+        str(key_file),
+        "--duration",
+        "3000",
+        "--json",
+    ) as proc:
         peer, holder = Peer(port), Peer(port)
         try:
             for _ in range(100):  # the boat answers whoever spoke last, once spoken to
@@ -100,11 +125,19 @@ def test_a_key_holder_a_year_ahead_cannot_lock_the_gcs_out_of_a_sitl_boat(tmp_pa
     assert proc.returncode == 0, err
     acks = [f.message.result for f in got if _mode_ack(f)]
     assert acks == [mav.MAV_RESULT_ACCEPTED]
-    modes = [f.message.custom_mode for f in got if f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and f.sysid == 1]
+    modes = [
+        f.message.custom_mode
+        for f in got
+        if f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and f.sysid == 1
+    ]
     assert modes and modes[-1] == RoverMode.GUIDED and RoverMode.MANUAL not in modes
     (boat,) = json.loads(out.strip().splitlines()[-1])["boats"]
     assert boat["rejected_future"] == 1
-    assert boat["rejected_replay"] == 0 and boat["rejected_unsigned"] == 0 and boat["rejected_bad_signature"] == 0
+    assert (
+        boat["rejected_replay"] == 0
+        and boat["rejected_unsigned"] == 0
+        and boat["rejected_bad_signature"] == 0
+    )
     # Every genuine frame from the one it answered on was taken, before and after the attack.
     assert gcs.frames - contact + 1 <= boat["frames_in"] <= gcs.frames
 
@@ -141,7 +174,9 @@ def _command_until_acked(peer: Peer, enc: Encoder, mode: RoverMode) -> bool:
 
 
 @pytest.mark.timeout(120)
-def test_a_sitl_boat_with_its_own_key_refuses_the_fleet_key_and_rotates_its_key_on_sighup(tmp_path) -> None:
+def test_a_sitl_boat_with_its_own_key_refuses_the_fleet_key_and_rotates_its_key_on_sighup(
+    tmp_path,
+) -> None:
     import signal
     import subprocess
 
@@ -154,26 +189,60 @@ def test_a_sitl_boat_with_its_own_key_refuses_the_fleet_key_and_rotates_its_key_
     port = free_udp_port()
     gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=old)
     holder = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=fleet)  # boat 2, say
-    with sim_process("--boats", "1", "--gcs", f"udpin:127.0.0.1:{port}", "--speed", "5", "--signing-key",
-                     str(fleet_file), "--signing-key-dir", str(boats), "--duration", "3000", "--json") as proc:
+    with sim_process(
+        "--boats",
+        "1",
+        "--gcs",
+        f"udpin:127.0.0.1:{port}",
+        "--speed",
+        "5",
+        "--signing-key",
+        str(fleet_file),
+        "--signing-key-dir",
+        str(boats),
+        "--duration",
+        "3000",
+        "--json",
+    ) as proc:
         peer, errors = Peer(port), _Stderr(proc)
         try:
-            assert _command_until_acked(peer, gcs, RoverMode.GUIDED), "the SITL boat never took its own key"
-            peer.send(holder.encode(_set_mode(RoverMode.MANUAL)))  # the fleet key, to a boat with its own
+            assert _command_until_acked(peer, gcs, RoverMode.GUIDED), (
+                "the SITL boat never took its own key"
+            )
+            peer.send(
+                holder.encode(_set_mode(RoverMode.MANUAL))
+            )  # the fleet key, to a boat with its own
             holder_got = peer.collect(1.0, until=_mode_ack)
             # Rotation: the new key and the previous one both command the boat ...
-            assert subprocess.run(PY + ["keys", "rotate", str(boats / "1.key")], capture_output=True,
-                                  timeout=60).returncode == 0
-            new = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=load_key(boats / "1.key"))
+            assert (
+                subprocess.run(
+                    PY + ["keys", "rotate", str(boats / "1.key")], capture_output=True, timeout=60
+                ).returncode
+                == 0
+            )
+            new = Encoder(
+                255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=load_key(boats / "1.key")
+            )
             proc.send_signal(signal.SIGHUP)
-            wait_until(lambda: errors.read().count("signing keys loaded") >= 2, "the reload", [proc], 30)
+            wait_until(
+                lambda: errors.read().count("signing keys loaded") >= 2, "the reload", [proc], 30
+            )
             assert _command_until_acked(peer, new, RoverMode.HOLD)
             assert _command_until_acked(peer, gcs, RoverMode.GUIDED)  # the overlap
             # ... until it is retired: then only the new one.
-            assert subprocess.run(PY + ["keys", "retire", str(boats / "1.key")], capture_output=True,
-                                  timeout=60).returncode == 0
+            assert (
+                subprocess.run(
+                    PY + ["keys", "retire", str(boats / "1.key")], capture_output=True, timeout=60
+                ).returncode
+                == 0
+            )
             proc.send_signal(signal.SIGHUP)
-            wait_until(lambda: errors.read().count("signing keys loaded") >= 3, "the second reload", [proc], 30)
+            wait_until(
+                lambda: errors.read().count("signing keys loaded") >= 3,
+                "the second reload",
+                [proc],
+                30,
+            )
             peer.send(gcs.encode(_set_mode(RoverMode.MANUAL)))
             old_got = peer.collect(1.0, until=_mode_ack)
             assert _command_until_acked(peer, new, RoverMode.HOLD)
@@ -182,6 +251,8 @@ def test_a_sitl_boat_with_its_own_key_refuses_the_fleet_key_and_rotates_its_key_
             proc.terminate()
             out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
-    assert not any(_mode_ack(f) for f in holder_got + old_got)  # neither was answered, let alone obeyed
+    assert not any(
+        _mode_ack(f) for f in holder_got + old_got
+    )  # neither was answered, let alone obeyed
     (boat,) = json.loads(out.strip().splitlines()[-1])["boats"]
     assert boat["rejected_bad_signature"] == 2 and boat["rejected_replay"] == 0

@@ -26,16 +26,23 @@ PY = [sys.executable, "-m", "gcs.cli"]
 TYPED = {"CommandError", "OperatorFileError", "CommandRefused", "CommandPayloadError"}
 
 
-def test_killer_commands_huge_and_deep_payloads_and_fuzz_get_typed_errors_and_the_gcs_lives() -> None:
+def test_killer_commands_huge_and_deep_payloads_and_fuzz_get_typed_errors_and_the_gcs_lives() -> (
+    None
+):
     port, zport = free_udp_port(), free_tcp_port()
-    gcs = subprocess.Popen(PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
-                                 f"tcp/127.0.0.1:{zport}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                           text=True)
+    gcs = subprocess.Popen(
+        PY
+        + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen", f"tcp/127.0.0.1:{zport}"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     boat = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     enc = Encoder(1, 1)
     endpoint = f"tcp/127.0.0.1:{zport}"
     try:
         with zenoh.open(BusConfig.client([endpoint], connect_timeout_s=30.0).to_zenoh()) as session:
+
             def ask(payload, timeout_s: float = 10.0) -> dict:
                 return send_command(session, "default", payload, timeout_s)
 
@@ -48,9 +55,16 @@ def test_killer_commands_huge_and_deep_payloads_and_fuzz_get_typed_errors_and_th
                 except Exception:
                     time.sleep(0.1)
             errors = []
-            for bad in ({"verb": "set_rates", "rate_hz": 0.001}, {"verb": "set_rates", "rate_hz": 1e9},
-                        {"verb": "assign", "vessel": 1, "waypoints": [[0, 0], [3e7, 0]]},
-                        {"verb": "assign", "vessel": 1, "waypoints": [[0, 0], [19_000, 0], [-19_000, 0]] * 30}):
+            for bad in (
+                {"verb": "set_rates", "rate_hz": 0.001},
+                {"verb": "set_rates", "rate_hz": 1e9},
+                {"verb": "assign", "vessel": 1, "waypoints": [[0, 0], [3e7, 0]]},
+                {
+                    "verb": "assign",
+                    "vessel": 1,
+                    "waypoints": [[0, 0], [19_000, 0], [-19_000, 0]] * 30,
+                },
+            ):
                 errors.append(ask(bad))
             # Bounds before parsing: 20 MB and 100 000-deep JSON, straight onto the queryable.
             for raw in (b'{"verb": "status", "pad": "' + b"x" * 20_000_000 + b'"}', b"[" * 100_000):
@@ -68,12 +82,16 @@ def test_killer_commands_huge_and_deep_payloads_and_fuzz_get_typed_errors_and_th
                     if not reply["ok"]:
                         errors.append(reply)
             assert len(errors) > 100
-            assert all(not e["ok"] and e["error"]["type"] in TYPED for e in errors), \
-                {e["error"]["type"] for e in errors} - TYPED
+            assert all(not e["ok"] and e["error"]["type"] in TYPED for e in errors), {
+                e["error"]["type"] for e in errors
+            } - TYPED
             status = ask({"verb": "status"})["result"]
         assert gcs.poll() is None, "the GCS died"
         assert status["plan"]["rate_hz"] == 5.0  # no refused set_rates left its value behind
-        assert status["stats"]["command_errors"] >= 4 and status["service"]["bus"]["commands_refused"] == 2
+        assert (
+            status["stats"]["command_errors"] >= 4
+            and status["service"]["bus"]["commands_refused"] == 2
+        )
         assert status["service"]["faults"] == {}
     finally:
         boat.close()

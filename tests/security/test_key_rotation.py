@@ -9,9 +9,9 @@ after the overlap is signed with a new key, and after the retirement the old key
 
 from __future__ import annotations
 
-from dialect._generated import oceano as mav
-from dialect.budget import realistic_samples
+import dialect as mav
 from dialect import messages as dm
+from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.core import CoreConfig, GcsCore
 from gcs.sitl.harness import Harness
@@ -26,10 +26,21 @@ NEW_FLEET, NEW1 = bytes(range(100, 132)), bytes(range(140, 172))
 
 
 def _fleet() -> tuple[GcsCore, SimFleet, Harness]:
-    sim = SimFleet(2, ORIGIN, seed=5, signing_key=FLEET, boat_keys={1: OWN1}, sign_telemetry=True,
-                   utc_at_boot_s=T0_UNIX)
-    core = GcsCore(CoreConfig(origin=ORIGIN), signing_key=FLEET, vessel_keys={1: OWN1},
-                   wall=lambda: T0_UNIX + h.t_s)
+    sim = SimFleet(
+        2,
+        ORIGIN,
+        seed=5,
+        signing_key=FLEET,
+        boat_keys={1: OWN1},
+        sign_telemetry=True,
+        utc_at_boot_s=T0_UNIX,
+    )
+    core = GcsCore(
+        CoreConfig(origin=ORIGIN),
+        signing_key=FLEET,
+        vessel_keys={1: OWN1},
+        wall=lambda: T0_UNIX + h.t_s,
+    )
     h = Harness(core, sim, RadioChannel(RadioParams(), seed=5), dt_s=0.01, keep_states=False)
     return core, sim, h
 
@@ -37,9 +48,18 @@ def _fleet() -> tuple[GcsCore, SimFleet, Harness]:
 def _refused(core: GcsCore, sim: SimFleet) -> dict:
     out = {f"gcs_{k}": n for k, n in core.refused.items() if n}
     for c in sim.cores:
-        out.update({f"boat{c.sysid}_{k}": c.stats[k] for k in ("rejected_bad_signature", "rejected_replay",
-                                                                "rejected_future", "rejected_unsigned")
-                    if c.stats[k]})
+        out.update(
+            {
+                f"boat{c.sysid}_{k}": c.stats[k]
+                for k in (
+                    "rejected_bad_signature",
+                    "rejected_replay",
+                    "rejected_future",
+                    "rejected_unsigned",
+                )
+                if c.stats[k]
+            }
+        )
     return out
 
 
@@ -79,14 +99,22 @@ def test_keys_rotated_mid_run_lose_nothing_and_the_old_keys_are_refused_after_re
     assert one.verifier.key_of[255] in (NEW1, NEW_FLEET) and two.verifier.key_of[255] == NEW_FLEET
     # The old keys are refused now, on both sides.
     old_telemetry = Encoder(1, 1, signing_key=OWN1, clock=lambda: T0_UNIX + h.t_s)
-    core.receive("radio", "spoofer", old_telemetry.encode(dm.split_batches(realistic_samples(5), 5)[0]), h.t_s)
+    core.receive(
+        "radio",
+        "spoofer",
+        old_telemetry.encode(dm.split_batches(realistic_samples(5), 5)[0]),
+        h.t_s,
+    )
     assert core.refused["bad_signature"] == 1
     hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
     old_gcs = Encoder(255, 190, signing_key=FLEET, clock=lambda: T0_UNIX + h.t_s)
     for c in sim.cores:
         c.receive(old_gcs.encode(hb), h.t_s)
     for c in sim.cores:
-        assert c.stats["rejected_bad_signature"] == noise.get(f"boat{c.sysid}_rejected_bad_signature", 0) + 1
+        assert (
+            c.stats["rejected_bad_signature"]
+            == noise.get(f"boat{c.sysid}_rejected_bad_signature", 0) + 1
+        )
 
 
 def test_the_gcs_reload_reads_the_rotated_files_and_a_bad_file_changes_nothing(tmp_path) -> None:
@@ -110,8 +138,13 @@ def test_the_gcs_reload_reads_the_rotated_files_and_a_bad_file_changes_nothing(t
     assert "2 previous key(s) still verify" in line and fingerprint(new_fleet) in line
     held = core.status(0.0)["keys"]
     assert held["fleet"] == fingerprint(new_fleet) and held["previous_fleet"] == fingerprint(fleet)
-    assert held["vessels"] == {"1": fingerprint(new_own)} and held["previous_vessels"] == {"1": fingerprint(own)}
-    assert core.parser("radio").verifier.keys_for(1) == (new_own, own)  # never the fleet key for vessel 1
+    assert held["vessels"] == {"1": fingerprint(new_own)} and held["previous_vessels"] == {
+        "1": fingerprint(own)
+    }
+    assert core.parser("radio").verifier.keys_for(1) == (
+        new_own,
+        own,
+    )  # never the fleet key for vessel 1
     assert core.parser("radio").verifier.keys_for(2) == (new_fleet, fleet)
     os.chmod(fleet_file, 0o644)  # a file that cannot be used: refused, keys as they were
     with pytest.raises(ConfigError, match="0644"):

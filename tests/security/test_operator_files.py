@@ -51,9 +51,19 @@ def test_named_files_are_refused_at_once_alike_and_status_goes_on(tmp_path) -> N
     boat = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     enc = Encoder(1, 1)
     # The GCS's own mission (for vessel 9, never heard) makes its folder the allowed one.
-    with oceano_process("gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen", endpoint,
-                        "--mission", f"9:{allowed}") as gcs, \
-            zenoh.open(BusConfig.client([endpoint], connect_timeout_s=30.0).to_zenoh()) as session:
+    with (
+        oceano_process(
+            "gcs",
+            "--link",
+            f"udpin:127.0.0.1:{port}",
+            "--zenoh-listen",
+            endpoint,
+            "--mission",
+            f"9:{allowed}",
+        ) as gcs,
+        zenoh.open(BusConfig.client([endpoint], connect_timeout_s=30.0).to_zenoh()) as session,
+    ):
+
         def ask(payload: dict, timeout_s: float = 10.0) -> dict:
             return send_command(session, "default", payload, timeout_s)
 
@@ -77,15 +87,30 @@ def test_named_files_are_refused_at_once_alike_and_status_goes_on(tmp_path) -> N
             watcher = threading.Thread(target=keep_asking)
             watcher.start()
             replies, surveys = {}, {}
-            for name in (str(fifo), "/dev/zero", str(outside), str(allowed.parent / "nope.toml"),
-                         str(allowed.parent / "out.toml"), "../elsewhere/survey.toml", "pipe.toml"):
+            for name in (
+                str(fifo),
+                "/dev/zero",
+                str(outside),
+                str(allowed.parent / "nope.toml"),
+                str(allowed.parent / "out.toml"),
+                "../elsewhere/survey.toml",
+                "pipe.toml",
+            ):
                 t = time.monotonic()
-                replies[name] = ask({"verb": "assign", "vessel": 1, "mission": name}, 15.0), time.monotonic() - t
+                replies[name] = (
+                    ask({"verb": "assign", "vessel": 1, "mission": name}, 15.0),
+                    time.monotonic() - t,
+                )
             for kind in ("area", "lines"):  # the survey's loaders share the path
                 t = time.monotonic()
-                surveys[kind] = (ask({"verb": "survey", "id": kind, "vessels": [1], "area": str(fifo)}
-                                     | ({"lines": "/dev/zero", "area": "limfjord"} if kind == "lines" else {}), 15.0),
-                                 time.monotonic() - t)
+                surveys[kind] = (
+                    ask(
+                        {"verb": "survey", "id": kind, "vessels": [1], "area": str(fifo)}
+                        | ({"lines": "/dev/zero", "area": "limfjord"} if kind == "lines" else {}),
+                        15.0,
+                    ),
+                    time.monotonic() - t,
+                )
             wait_until(lambda: len(answered) >= 3, "status replies alongside", [gcs])
             stop.set()
             watcher.join()
@@ -108,11 +133,21 @@ def test_named_files_are_refused_at_once_alike_and_status_goes_on(tmp_path) -> N
     for kind, (reply, took_s) in surveys.items():
         name = str(fifo) if kind == "area" else "/dev/zero"
         assert not reply["ok"] and took_s <= REFUSAL_BOUND_S, (kind, took_s, reply)
-        assert reply["error"] == {"type": "OperatorFileError", "message":
-                                  f"survey: {kind} {name!r}: not a file in the allowed {kind} folders"}, reply
-    assert all(ok for ok, _ in answered) and max(s for _, s in answered) <= REFUSAL_BOUND_S, answered
+        assert reply["error"] == {
+            "type": "OperatorFileError",
+            "message": f"survey: {kind} {name!r}: not a file in the allowed {kind} folders",
+        }, reply
+    assert all(ok for ok, _ in answered) and max(s for _, s in answered) <= REFUSAL_BOUND_S, (
+        answered
+    )
     assert good["ok"] and relative["ok"] and by_name["ok"], (good, relative, by_name)
-    assert by_name["result"]["points"] == good["result"]["points"] > 100  # the same mission, by its name
+    assert (
+        by_name["result"]["points"] == good["result"]["points"] > 100
+    )  # the same mission, by its name
     assert "limfjord" in BUNDLED_MISSIONS
     files = status["service"]["files"]
-    assert files["refused"] == len(replies) + len(surveys) and files["read"] == 3 and files["timeouts"] == 0, files
+    assert (
+        files["refused"] == len(replies) + len(surveys)
+        and files["read"] == 3
+        and files["timeouts"] == 0
+    ), files

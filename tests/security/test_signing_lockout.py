@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.core import CoreConfig, GcsCore
@@ -18,8 +18,14 @@ from gcs.core import CoreConfig, GcsCore
 FLEET = bytes(range(32))
 T0_UNIX = 1.8e9
 RUN_S = 120
-HB = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                   mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 10, mav.MAV_STATE_ACTIVE, 3)
+HB = mav.MAVLink_heartbeat_message(
+    mav.MAV_TYPE_SURFACE_BOAT,
+    mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+    mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    10,
+    mav.MAV_STATE_ACTIVE,
+    3,
+)
 
 
 def _run(attack: bool) -> tuple[GcsCore, int, int]:
@@ -37,8 +43,11 @@ def _run(attack: bool) -> tuple[GcsCore, int, int]:
         now[0] = k / 10
         if k % 10 == 0:
             t_ms = k * 100
-            batch = dm.SampleBatch(tuple(dataclasses.replace(s, time_boot_ms=t_ms + 200 * i)
-                                         for i, s in enumerate(base)))
+            batch = dm.SampleBatch(
+                tuple(
+                    dataclasses.replace(s, time_boot_ms=t_ms + 200 * i) for i, s in enumerate(base)
+                )
+            )
             core.receive("radio", ("boat", 1), boat.encode(batch), now[0])
         if attack and k % 95 == 5:  # every 9.5 s, between two of the boat's batches
             core.receive("radio", ("holder", 9), holder.encode(HB), now[0])
@@ -63,8 +72,14 @@ def _boat_run(attack: bool) -> tuple[int, int, bool]:
     from simulator.fleet import SimFleet
     from simulator.guidance import GuidanceParams
 
-    sim = SimFleet(1, GeoOrigin(57.0525, 9.9270), guidance=GuidanceParams(gcs_timeout_s=5.0), seed=3,
-                   signing_key=FLEET, utc_at_boot_s=T0_UNIX)
+    sim = SimFleet(
+        1,
+        GeoOrigin(57.0525, 9.9270),
+        guidance=GuidanceParams(gcs_timeout_s=5.0),
+        seed=3,
+        signing_key=FLEET,
+        utc_at_boot_s=T0_UNIX,
+    )
     boat, now = sim.cores[0], [0.0]
     gcs = Encoder(255, 190, signing_key=FLEET, clock=lambda: T0_UNIX + now[0])
     holder = Encoder(255, 190, signing_key=FLEET, clock=lambda: T0_UNIX + now[0] + 9.9)

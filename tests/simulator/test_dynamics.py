@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from dialect.angles import wrap_angle
-from simulator.dynamics import (BoatParams, Environment, f, integrate, rk4_step, saturate)
+from simulator.dynamics import BoatParams, Environment, f, integrate, rk4_step, saturate
 from simulator.errors import SimulatorError, SimulatorParameterError
 
 P = BoatParams()

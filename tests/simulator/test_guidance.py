@@ -42,8 +42,9 @@ def test_path_following_with_sensor_noise_meets_the_issue_limits():
 
 
 def test_following_window_by_window_with_current_and_gusts():
-    env = Environment.with_gusts(current_enu_mps=(0.15, -0.1), wind_enu_mps=(4.0, 3.0),
-                                 gust_std=0.25, seed=5)
+    env = Environment.with_gusts(
+        current_enu_mps=(0.15, -0.1), wind_enu_mps=(4.0, 3.0), gust_std=0.25, seed=5
+    )
     fleet = Fleet(1, seed=4, env=env)
     e, _ = _follow(fleet, PATH, window=40)
     assert np.sqrt(np.mean(e**2)) <= 0.5 and e.max() <= 2.0
@@ -54,7 +55,9 @@ def test_window_append_replace_and_progress():
     pr = fol.load_window(9, **PATH.window(0, 30))
     assert (pr.path_id, pr.first_index, pr.last_index, pr.mode) == (9, 0, 29, Mode.FOLLOW)
     for k in range(20):  # walk the boat along the path
-        fol.update(k * 0.5, np.array([PATH.x_m[k] + 0.5, PATH.y_m[k] + 0.01]), np.array([2.0, 0.0]), 0.0)
+        fol.update(
+            k * 0.5, np.array([PATH.x_m[k] + 0.5, PATH.y_m[k] + 0.01]), np.array([2.0, 0.0]), 0.0
+        )
     pr = fol.progress
     assert pr.current_index == 20
     pr = fol.load_window(9, **PATH.window(25, 30))  # overlap: replace from 25 on
@@ -132,7 +135,9 @@ def test_a_refused_window_leaves_the_held_path_untouched():
     f.load_window(1, 0, xs, np.zeros_like(xs), np.full(xs.size, 2.0))
     before = f.progress
     with pytest.raises(WindowError):
-        f.load_window(1, 10, np.array([18.0, 20.0]), np.zeros(2), np.full(2, 2.0))  # 18 m repeats point 9
+        f.load_window(
+            1, 10, np.array([18.0, 20.0]), np.zeros(2), np.full(2, 2.0)
+        )  # 18 m repeats point 9
     assert f.progress == before
     out = f.update(0.0, np.array([1.0, 0.5]), np.array([2.0, 0.0]), 0.0)  # still follows (no crash)
     assert out.speed_mps > 0
@@ -144,7 +149,9 @@ def test_a_boat_at_rest_pointing_away_turns_on_the_spot_before_it_sets_off(seed)
     xs = np.arange(0.0, 61.0, 1.0)
 
     def worst(params):
-        fleet = Fleet(1, seed=seed, guidance=params, x0=np.array([[0.0, 0.0, 0.0, np.pi - 0.3, 0.0]]))
+        fleet = Fleet(
+            1, seed=seed, guidance=params, x0=np.array([[0.0, 0.0, 0.0, np.pi - 0.3, 0.0]])
+        )
         fol = fleet.followers[0]
         fol.load_window(1, 0, xs, np.zeros_like(xs), np.full(xs.size, 2.0))
         while not fol.progress.finished and fleet.t_s < 80.0:

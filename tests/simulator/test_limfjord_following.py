@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow
 from dialect.stream import Encoder, Frame, FrameParser
 from planner import bundled_mission_path, load_mission, plan_mission
@@ -37,17 +37,42 @@ def test_limfjord_mission_in_windows_is_followed_within_half_a_metre_rms():
         core.receive(gcs.encode(msg), clock.now())
 
     send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
-    send(mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
-    send(mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_MODE, 0,
-                                          mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RoverMode.AUTO, 0, 0, 0, 0, 0))
+    send(
+        mav.MAVLink_command_long_message(
+            1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+        )
+    )
+    send(
+        mav.MAVLink_command_long_message(
+            1,
+            1,
+            mav.MAV_CMD_DO_SET_MODE,
+            0,
+            mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            RoverMode.AUTO,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+    )
     held_end, current, outstanding, last_hb = 0, 0, None, 0.0
     finished = False
     while clock.now() < path.length_m / 2.0 + 60.0 and not finished:
         t = clock.now()
         if t - last_hb >= 1.0:
-            send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+            send(
+                mav.MAVLink_heartbeat_message(
+                    mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+                )
+            )
             last_hb = t
-        if held_end < M and held_end - current < 30 and (outstanding is None or t - outstanding > 2.0):
+        if (
+            held_end < M
+            and held_end - current < 30
+            and (outstanding is None or t - outstanding > 2.0)
+        ):
             end = min(held_end + 40, M)
             flags = (WINDOW_NEW_PATH if held_end == 0 else 0) | (WINDOW_LAST if end == M else 0)
             send(PathWindow(1, 1, held_end, pts[held_end:end], flags).to_mavlink())
@@ -68,7 +93,9 @@ def test_limfjord_mission_in_windows_is_followed_within_half_a_metre_rms():
     following = log.mode == Mode.FOLLOW
     e = cross_track_error(log.x_m[following], log.y_m[following], path.x_m, path.y_m)
     rms, worst = float(np.sqrt(np.mean(e**2))), float(np.max(e))
-    print(f"Limfjord windows: {following.sum()} ticks, cross-track RMS {rms:.3f} m, max {worst:.3f} m")
+    print(
+        f"Limfjord windows: {following.sum()} ticks, cross-track RMS {rms:.3f} m, max {worst:.3f} m"
+    )
     assert following.sum() * sim.fleet.dt_s > 0.9 * path.length_m / 2.0
     assert rms <= 0.5
     assert worst <= 2.0

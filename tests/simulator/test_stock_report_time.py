@@ -2,17 +2,23 @@
 
 import numpy as np
 
+import dialect as mav
 from planner import bundled_mission_path, load_mission, to_local
 from simulator.fleet import SimFleet
 from simulator.sensors import SensorParams
 from simulator.vehicle import VehicleConfig
-from dialect._generated import oceano as mav
 
 
 def test_reported_position_is_of_the_stamped_time_between_ticks():
     mission = load_mission(bundled_mission_path())
-    sim = SimFleet(1, mission.origin, mission=mission, seed=1, sensors=SensorParams.noiseless(),
-                   config=VehicleConfig(standard_only=True))
+    sim = SimFleet(
+        1,
+        mission.origin,
+        mission=mission,
+        seed=1,
+        sensors=SensorParams.noiseless(),
+        config=VehicleConfig(standard_only=True),
+    )
     core = sim.cores[0]
     errs = []
     for now in np.arange(20.0, 60.0, 0.37):  # stamps anywhere within a 0.2 s tick

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from simulator.vehicle.missions import (
     CurrentRequested,
     MissionCleared,
@@ -16,9 +16,16 @@ from simulator.vehicle.missions import (
 GCS = (255, 190)
 
 
-def _item(seq: int, frame: int = mav.MAV_FRAME_GLOBAL_INT, lat: int = 570525000, lon: int = 99270000,
-          command: int = mav.MAV_CMD_NAV_WAYPOINT) -> mav.MAVLink_mission_item_int_message:
-    return mav.MAVLink_mission_item_int_message(1, 1, seq, frame, command, 0, 1, 0, 0, 0, 0, lat + seq, lon, 0.0)
+def _item(
+    seq: int,
+    frame: int = mav.MAV_FRAME_GLOBAL_INT,
+    lat: int = 570525000,
+    lon: int = 99270000,
+    command: int = mav.MAV_CMD_NAV_WAYPOINT,
+) -> mav.MAVLink_mission_item_int_message:
+    return mav.MAVLink_mission_item_int_message(
+        1, 1, seq, frame, command, 0, 1, 0, 0, 0, 0, lat + seq, lon, 0.0
+    )
 
 
 def _replies(events) -> list:
@@ -46,10 +53,16 @@ def test_an_upload_requests_each_item_in_turn_then_stores_and_acknowledges():
     events = _upload(server, 3)
     stored = [e for e in events if isinstance(e, MissionStored)]
     assert len(stored) == 1 and [it.seq for it in stored[0].items] == [0, 1, 2]
-    assert isinstance(events[0], MissionStored) and _acks(events) == [mav.MAV_MISSION_ACCEPTED]  # stored first
+    assert isinstance(events[0], MissionStored) and _acks(events) == [
+        mav.MAV_MISSION_ACCEPTED
+    ]  # stored first
     ack = _replies(events)[-1]
     assert (ack.target_system, ack.target_component) == GCS
-    assert server.upload is None and [it.x for it in server.items] == [570525000, 570525001, 570525002]
+    assert server.upload is None and [it.x for it in server.items] == [
+        570525000,
+        570525001,
+        570525002,
+    ]
 
 
 def test_a_duplicate_item_is_requested_again_and_a_later_one_ignored():
@@ -96,30 +109,44 @@ def test_download_lists_and_serves_items_as_int_and_as_float():
     assert flt.frame == mav.MAV_FRAME_GLOBAL_RELATIVE_ALT  # the float form of the stored INT frame
     assert MissionItem.from_mavlink(flt) == server.items[1]  # and back
     assert _acks(server.receive(mav.MAVLink_mission_request_int_message(1, 1, 3), *GCS, 0.0)) == [
-        mav.MAV_MISSION_INVALID_SEQUENCE]
-    assert server.receive(mav.MAVLink_mission_ack_message(1, 1, mav.MAV_MISSION_ACCEPTED), *GCS, 0.0) == []
+        mav.MAV_MISSION_INVALID_SEQUENCE
+    ]
+    assert (
+        server.receive(mav.MAVLink_mission_ack_message(1, 1, mav.MAV_MISSION_ACCEPTED), *GCS, 0.0)
+        == []
+    )
 
 
 def test_fences_and_rally_points_are_answered_but_not_kept():
     server = MissionServer()
     fence = mav.MAV_MISSION_TYPE_FENCE
     assert _acks(server.receive(mav.MAVLink_mission_count_message(1, 1, 0, fence), *GCS, 0.0)) == [
-        mav.MAV_MISSION_ACCEPTED]
+        mav.MAV_MISSION_ACCEPTED
+    ]
     assert _acks(server.receive(mav.MAVLink_mission_count_message(1, 1, 4, fence), *GCS, 0.0)) == [
-        mav.MAV_MISSION_UNSUPPORTED]
-    (count,) = _replies(server.receive(mav.MAVLink_mission_request_list_message(1, 1, fence), *GCS, 0.0))
+        mav.MAV_MISSION_UNSUPPORTED
+    ]
+    (count,) = _replies(
+        server.receive(mav.MAVLink_mission_request_list_message(1, 1, fence), *GCS, 0.0)
+    )
     assert count.count == 0 and count.mission_type == fence and server.upload is None
 
 
 def test_clearing_and_an_empty_upload_clear_the_mission_and_set_current_is_left_to_the_caller():
     server = MissionServer()
     _upload(server, 2)
-    events = server.receive(mav.MAVLink_mission_clear_all_message(1, 1, mav.MAV_MISSION_TYPE_RALLY), *GCS, 0.0)
-    assert events and not any(isinstance(e, MissionCleared) for e in events) and len(server.items) == 2
+    events = server.receive(
+        mav.MAVLink_mission_clear_all_message(1, 1, mav.MAV_MISSION_TYPE_RALLY), *GCS, 0.0
+    )
+    assert (
+        events and not any(isinstance(e, MissionCleared) for e in events) and len(server.items) == 2
+    )
     events = server.receive(mav.MAVLink_mission_clear_all_message(1, 1), *GCS, 0.0)
     assert isinstance(events[0], MissionCleared) and _acks(events) == [mav.MAV_MISSION_ACCEPTED]
     assert server.items == []
     _upload(server, 2)
     events = server.receive(mav.MAVLink_mission_count_message(1, 1, 0), *GCS, 0.0)
     assert isinstance(events[0], MissionCleared) and server.items == []
-    assert server.receive(mav.MAVLink_mission_set_current_message(1, 1, 4), *GCS, 0.0) == [CurrentRequested(4)]
+    assert server.receive(mav.MAVLink_mission_set_current_message(1, 1, 4), *GCS, 0.0) == [
+        CurrentRequested(4)
+    ]

@@ -11,8 +11,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dialect._generated import oceano as mav
-from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, Guidance, GuidanceMode, LinkPlan, Origin, PathWindow
+import dialect as mav
+from dialect.messages import (
+    WINDOW_LAST,
+    WINDOW_NEW_PATH,
+    Guidance,
+    GuidanceMode,
+    LinkPlan,
+    Origin,
+    PathWindow,
+)
 from dialect.signing import SignatureVerifier
 from dialect.stream import Encoder, Frame, FrameParser
 from planner import GeoOrigin
@@ -33,24 +41,56 @@ def _state_changing(sysid: int = 1) -> list:
     pts = np.column_stack([np.arange(5.0), np.zeros(5), np.full(5, 2.0)])
     return [
         mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3),
-        mav.MAVLink_command_long_message(sysid, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0),
-        mav.MAVLink_command_long_message(sysid, 1, mav.MAV_CMD_DO_SET_MODE, 0, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                         RoverMode.GUIDED, 0, 0, 0, 0, 0),
-        mav.MAVLink_command_int_message(sysid, 1, 0, mav.MAV_CMD_DO_SET_MODE, 0, 0,
-                                        mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RoverMode.GUIDED, 0, 0, 0, 0, 0),
-        mav.MAVLink_set_mode_message(sysid, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RoverMode.GUIDED),
+        mav.MAVLink_command_long_message(
+            sysid, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+        ),
+        mav.MAVLink_command_long_message(
+            sysid,
+            1,
+            mav.MAV_CMD_DO_SET_MODE,
+            0,
+            mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            RoverMode.GUIDED,
+            0,
+            0,
+            0,
+            0,
+            0,
+        ),
+        mav.MAVLink_command_int_message(
+            sysid,
+            1,
+            0,
+            mav.MAV_CMD_DO_SET_MODE,
+            0,
+            0,
+            mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            RoverMode.GUIDED,
+            0,
+            0,
+            0,
+            0,
+            0,
+        ),
+        mav.MAVLink_set_mode_message(
+            sysid, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RoverMode.GUIDED
+        ),
         mav.MAVLink_param_set_message(sysid, 1, b"WP_RADIUS", 7.0, mav.MAV_PARAM_TYPE_REAL32),
         mav.MAVLink_mission_count_message(sysid, 1, 3, mav.MAV_MISSION_TYPE_MISSION),
         Origin(57.06, 9.93, 0.0, sysid, 1).to_mavlink(),
         LinkPlan(sysid, 8, 5.0, 5, cycle_s=1.0, slot_start_s=0.4, slot_len_s=0.15).to_mavlink(),
         PathWindow(sysid, 77, 0, pts, WINDOW_NEW_PATH | WINDOW_LAST).to_mavlink(),
-        Guidance(sysid, GuidanceMode.DIRECT, speed_mps=1.5, heading_rad=0.0, valid_s=8.0).to_mavlink(),
+        Guidance(
+            sysid, GuidanceMode.DIRECT, speed_mps=1.5, heading_rad=0.0, valid_s=8.0
+        ).to_mavlink(),
     ]
 
 
 class Boat:
     def __init__(self, config: VehicleConfig = CFG, **signing) -> None:
-        self.sim = SimFleet(1, ORIGIN, config=config, guidance=GuidanceParams(gcs_timeout_s=5.0), seed=3, **signing)
+        self.sim = SimFleet(
+            1, ORIGIN, config=config, guidance=GuidanceParams(gcs_timeout_s=5.0), seed=3, **signing
+        )
         self.core = self.sim.cores[0]
         self.t = 0.0
         self.out: list[bytes] = []
@@ -68,10 +108,18 @@ class Boat:
 
     def snapshot(self) -> dict:
         c = self.core
-        return {"armed": c.guidance.armed, "mode": c.guidance.mode, "active": c.active, "plan": c.plan,
-                "origin_from_gcs": c.origin_from_gcs, "wp_radius": c.params["WP_RADIUS"].value,
-                "beacons": c.beacons, "last_hb": c.follower._last_hb_s, "upload": c._upload,
-                "direct": c.guidance.direct}
+        return {
+            "armed": c.guidance.armed,
+            "mode": c.guidance.mode,
+            "active": c.active,
+            "plan": c.plan,
+            "origin_from_gcs": c.frame.from_gcs,
+            "wp_radius": c.params["WP_RADIUS"].value,
+            "beacons": c.beacons,
+            "last_hb": c.follower._last_hb_s,
+            "upload": c.missions.upload,
+            "direct": c.guidance.direct,
+        }
 
 
 def test_without_a_key_the_boat_accepts_unsigned_uplink() -> None:
@@ -79,7 +127,12 @@ def test_without_a_key_the_boat_accepts_unsigned_uplink() -> None:
     b.feed([Encoder(255, 190).encode(m) for m in _state_changing()])
     b.run(0.5)
     s = b.snapshot()
-    assert s["armed"] and s["mode"] is RoverMode.GUIDED and s["origin_from_gcs"] and s["wp_radius"] == 7.0
+    assert (
+        s["armed"]
+        and s["mode"] is RoverMode.GUIDED
+        and s["origin_from_gcs"]
+        and s["wp_radius"] == 7.0
+    )
     assert b.core.verifier is None and b.core.stats["rejected_unsigned"] == 0
 
 
@@ -95,7 +148,11 @@ def test_unsigned_foreign_and_replayed_uplink_takes_no_effect_and_is_counted() -
     b.run(1.0)
     assert b.snapshot() == before
     st = b.core.stats
-    assert (st["rejected_unsigned"], st["rejected_bad_signature"], st["rejected_replay"]) == (n, n, 0)
+    assert (st["rejected_unsigned"], st["rejected_bad_signature"], st["rejected_replay"]) == (
+        n,
+        n,
+        0,
+    )
     assert st["frames_in"] == 0
 
     # Genuine frames with the fleet key do take effect ...
@@ -104,14 +161,48 @@ def test_unsigned_foreign_and_replayed_uplink_takes_no_effect_and_is_counted() -
     b.feed(signed)
     b.run(0.5)
     s = b.snapshot()
-    assert s["armed"] and s["mode"] is RoverMode.GUIDED and s["origin_from_gcs"] and s["wp_radius"] == 7.0
-    assert s["plan"] is not None and s["plan"].plan_id == 8 and s["beacons"] == 1 and s["direct"] is not None
+    assert (
+        s["armed"]
+        and s["mode"] is RoverMode.GUIDED
+        and s["origin_from_gcs"]
+        and s["wp_radius"] == 7.0
+    )
+    assert (
+        s["plan"] is not None
+        and s["plan"].plan_id == 8
+        and s["beacons"] == 1
+        and s["direct"] is not None
+    )
     assert st["frames_in"] == n
     # ... once: the same frames again (a recording played back) are refused.
-    b.feed([Encoder(255, 190).encode(mav.MAVLink_command_long_message(
-        1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0))])  # unsigned disarm
-    b.feed([genuine.encode(mav.MAVLink_command_long_message(
-        1, 1, mav.MAV_CMD_DO_SET_MODE, 0, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RoverMode.HOLD, 0, 0, 0, 0, 0))])
+    b.feed(
+        [
+            Encoder(255, 190).encode(
+                mav.MAVLink_command_long_message(
+                    1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0
+                )
+            )
+        ]
+    )  # unsigned disarm
+    b.feed(
+        [
+            genuine.encode(
+                mav.MAVLink_command_long_message(
+                    1,
+                    1,
+                    mav.MAV_CMD_DO_SET_MODE,
+                    0,
+                    mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    RoverMode.HOLD,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
+            )
+        ]
+    )
     b.run(0.2)
     assert b.core.guidance.mode is RoverMode.HOLD and b.core.guidance.armed
     b.feed(signed)
@@ -136,12 +227,18 @@ def test_unsigned_gcs_heartbeats_do_not_feed_the_failsafe() -> None:
 def test_per_boat_keys_and_the_fleet_key() -> None:
     sim = SimFleet(2, ORIGIN, config=CFG, signing_key=FLEET, boat_keys={2: OWN})
     one, two = sim.cores
-    arm = [mav.MAVLink_command_long_message(s, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-           for s in (1, 2)]
+    arm = [
+        mav.MAVLink_command_long_message(
+            s, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+        )
+        for s in (1, 2)
+    ]
     own = Encoder(255, 190, signing_key=OWN)
     for core, m in zip(sim.cores, arm):
         core.receive(own.encode(m), 0.0)
-    assert not one.guidance.armed and one.stats["rejected_bad_signature"] == 1  # boat 2's key is not boat 1's
+    assert (
+        not one.guidance.armed and one.stats["rejected_bad_signature"] == 1
+    )  # boat 2's key is not boat 1's
     assert two.guidance.armed
     sim2 = SimFleet(2, ORIGIN, config=CFG, signing_key=FLEET, boat_keys={2: OWN})
     fleet = Encoder(255, 190, signing_key=FLEET)
@@ -151,7 +248,9 @@ def test_per_boat_keys_and_the_fleet_key() -> None:
             core.receive(f, 0.0)
     one, two = sim2.cores
     # The fleet key commands a boat without a key of its own, not one with: any boat holds it.
-    assert one.guidance.armed and not two.guidance.armed and two.stats["rejected_bad_signature"] == 2
+    assert (
+        one.guidance.armed and not two.guidance.armed and two.stats["rejected_bad_signature"] == 2
+    )
     hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
     two.receive(fleet.encode(hb), 0.1)  # but it still hears the fleet-key beacon
     assert two.stats["frames_in"] == 1 and two.beacons == 1
@@ -178,12 +277,25 @@ HB = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 
 
 
 def _set_mode(mode: RoverMode) -> mav.MAVLink_command_long_message:
-    return mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                            int(mode), 0, 0, 0, 0, 0)
+    return mav.MAVLink_command_long_message(
+        1,
+        1,
+        mav.MAV_CMD_DO_SET_MODE,
+        0,
+        mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        int(mode),
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 def _arm(on: bool) -> mav.MAVLink_command_long_message:
-    return mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, float(on), 0, 0, 0, 0, 0, 0)
+    return mav.MAVLink_command_long_message(
+        1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, float(on), 0, 0, 0, 0, 0, 0
+    )
 
 
 def _signer(utc, lead_s: float = 0.0, key: bytes = FLEET) -> Encoder:
@@ -193,8 +305,14 @@ def _signer(utc, lead_s: float = 0.0, key: bytes = FLEET) -> Encoder:
 
 def _acks(b: Boat, command: int) -> list[int]:
     parser = FrameParser(datagram=True)
-    return [e.message.result for raw in b.out for e in parser.feed(raw)
-            if isinstance(e, Frame) and e.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and e.message.command == command]
+    return [
+        e.message.result
+        for raw in b.out
+        for e in parser.feed(raw)
+        if isinstance(e, Frame)
+        and e.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK
+        and e.message.command == command
+    ]
 
 
 def _beat(b: Boat, enc: Encoder, seconds: float) -> None:
