@@ -97,14 +97,16 @@ before anything starts; every error is a :class:`ConfigError`.
 
 from __future__ import annotations
 
-import re
 import tomllib
+import types
+import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import msgspec
 from msgspec import Meta
 
+from dialect.codec import WINDOW_MAX_POINTS
 from planner import GeoOrigin
 
 from .bus.gate import LOOPBACK
@@ -260,7 +262,7 @@ class RegistryConfig(_Table):
 
 class PlannerConfig(_Table):
     spacing_m: Positive = _CORE.spacing_m
-    window_points: Annotated[int, Meta(ge=1, le=40)] = _CORE.window_points
+    window_points: Annotated[int, Meta(ge=1, le=WINDOW_MAX_POINTS)] = _CORE.window_points
 
 
 class AdmissionConfig(_Table):
@@ -395,64 +397,114 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
 replace = msgspec.structs.replace  # the tree's own replace (flags on top of the file)
 
 
-def load_config(path: str | Path) -> GcsConfig:
-    """Read a ``gcs.toml``; raises :class:`ConfigError` naming the file, line or key."""
+def read_toml(path: str | Path) -> dict:
+    """The parsed document of a ``gcs.toml``; raises :class:`ConfigError` naming the file and line."""
     p = Path(path)
     try:
-        doc = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read: {exc.strerror or exc}") from exc
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{p}: {exc}") from exc
-    return config_from_dict(doc, str(p), base=p.parent)
 
 
-_WHERE = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<path>[^`]*)`)?$", re.S)
-_UNKNOWN = re.compile(r"Object contains unknown field `(?P<key>[^`]*)`")
+def load_config(path: str | Path) -> GcsConfig:
+    """Read a ``gcs.toml``; raises :class:`ConfigError` naming the file, line or key."""
+    return config_from_dict(read_toml(path), str(path), base=Path(path).parent)
 
 
-def _at(doc: Any, path: str) -> Any:
-    """The value at a msgspec path such as ``.link[0].network`` (``...`` when absent)."""
-    value = doc
-    for name, index in re.findall(r"\.([^.\[]+)|\[(\d+)\]", path):
-        try:
-            value = value[name] if name else value[int(index)]
-        except (KeyError, IndexError, TypeError):
-            return ...
-    return value
+class _Fault(msgspec.Struct, frozen=True):
+    """Where a document fails the tree: the key path, what is wrong, and the value found there."""
+
+    path: tuple[str | int, ...]
+    what: str
+    value: Any = ...
+    unknown: str | None = None  # an unknown key of the table at ``path``
+    known: tuple[str, ...] = ()  # the keys that table may have
 
 
-def _config_error(exc: msgspec.ValidationError, doc: dict, source: str) -> ConfigError:
-    m = _WHERE.match(str(exc))
-    what, path = m["what"], (m["path"] or "")
-    where = path.lstrip(".")
-    unknown = _UNKNOWN.match(what)
-    if unknown:
-        known = _known_keys(path)
+def _where(path: tuple[str | int, ...]) -> str:
+    """``link[0].network`` for ``("link", 0, "network")``."""
+    return "".join(f"[{k}]" if isinstance(k, int) else f".{k}" for k in path).lstrip(".")
+
+
+def _members(t: Any) -> tuple[Any, ...]:
+    """The types a field accepts: the members of a union, else the type itself (Annotated unwrapped)."""
+    if typing.get_origin(t) is Annotated:
+        t = typing.get_args(t)[0]
+    if typing.get_origin(t) in (typing.Union, types.UnionType):
+        return tuple(m for a in typing.get_args(t) for m in _members(a))
+    return (t,)
+
+
+def _is_struct(t: Any) -> bool:
+    return isinstance(t, type) and issubclass(t, msgspec.Struct)
+
+
+def _fault(value: Any, t: Any, path: tuple[str | int, ...] = ()) -> _Fault | None:
+    """The first place where ``value`` fails type ``t``, walking tables and arrays so that the path
+    is known from the walk (msgspec's error carries its path only inside its message text)."""
+    members = _members(t)
+    if isinstance(value, dict):
+        struct = next((m for m in members if _is_struct(m)), None)
+        if struct is not None:
+            return _struct_fault(value, struct, path)
+    if isinstance(value, list):
+        item = next(
+            (
+                typing.get_args(m)[0]
+                for m in members
+                if typing.get_origin(m) is tuple
+                and len(typing.get_args(m)) == 2
+                and typing.get_args(m)[1] is Ellipsis
+            ),
+            None,
+        )
+        if item is not None:
+            for i, v in enumerate(value):
+                if (f := _fault(v, item, (*path, i))) is not None:
+                    return f
+    try:
+        msgspec.convert(value, t)
+    except msgspec.ValidationError as exc:
+        return _Fault(path, str(exc), value)
+    return None
+
+
+def _struct_fault(doc: dict, struct: type, path: tuple[str | int, ...]) -> _Fault | None:
+    fields = {
+        f.encode_name: f
+        for f in msgspec.structs.fields(struct)
+        if not (struct is GcsConfig and f.name == "source")
+    }
+    for key in doc:
+        if key not in fields:
+            return _Fault(path, "unknown key", unknown=key, known=tuple(sorted(fields)))
+    for name, f in fields.items():
+        if name in doc:
+            if (fault := _fault(doc[name], f.type, (*path, name))) is not None:
+                return fault
+        elif f.required:
+            return _Fault((*path, name), "missing: the table needs it")
+    try:  # every key is right on its own: what is left is the table's own check (__post_init__)
+        msgspec.convert(doc, struct)
+    except msgspec.ValidationError as exc:
+        return _Fault(path, str(exc), doc)
+    return None
+
+
+def _config_error(doc: dict, source: str) -> ConfigError:
+    """The :class:`ConfigError` of a document the tree refuses, naming the key from the walk."""
+    f = _fault(doc, GcsConfig) or _Fault((), "not a configuration")
+    where = _where(f.path)
+    if f.unknown is not None:
         return ConfigError(
-            f"{source}: {where + ': ' if where else ''}unknown key {unknown['key']!r}"
-            + (f" (known: {', '.join(k for k in known if k != 'source')})" if known else "")
+            f"{source}: {where + ': ' if where else ''}unknown key {f.unknown!r}"
+            + (f" (known: {', '.join(f.known)})" if f.known else ""),
+            _where((*f.path, f.unknown)),
         )
-    value = _at(doc, path)
-    shown = "" if value is ... else f" = {value!r}"
-    return ConfigError(f"{source}: {where}{shown}: {what[0].lower() + what[1:]}")
-
-
-def _known_keys(path: str) -> list[str]:
-    """The keys a table at ``path`` may have (for the message of an unknown key)."""
-    cls: Any = GcsConfig
-    for name in re.findall(r"\.([^.\[]+)", path):
-        field = {f.encode_name: f for f in msgspec.structs.fields(cls)}.get(name)
-        if field is None:
-            return []
-        t = field.type
-        args = getattr(t, "__args__", ())
-        cls = next(
-            (a for a in (t, *args) if isinstance(a, type) and issubclass(a, msgspec.Struct)), None
-        )
-        if cls is None:
-            return []
-    return sorted(f.encode_name for f in msgspec.structs.fields(cls))
+    shown = "" if f.value is ... or isinstance(f.value, dict) else f" = {f.value!r}"
+    return ConfigError(f"{source}: {where}{shown}: {f.what[0].lower() + f.what[1:]}", where)
 
 
 def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None) -> GcsConfig:
@@ -461,8 +513,7 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         raise ConfigError(f"{source}: expected a table of keys")
     doc = dict(doc)
     if "source" in doc:  # where the tree came from: not a key of the file
-        known = ", ".join(k for k in _known_keys("") if k != "source")
-        raise ConfigError(f"{source}: unknown key 'source' (known: {known})")
+        raise _config_error(doc, source)
     missions = doc.get("mission")
     if isinstance(missions, list):  # `sysid = N` is the vessel id on network 0
         doc["mission"] = [
@@ -473,38 +524,51 @@ def config_from_dict(doc: dict, source: str = "<dict>", base: Path | None = None
         ]
     try:
         cfg = msgspec.convert(doc, GcsConfig)
-    except msgspec.ValidationError as exc:
-        raise _config_error(exc, doc, source) from None
+    except msgspec.ValidationError:
+        raise _config_error(doc, source) from None
     return _checked(cfg, source, base)
 
 
 def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
     """What the types cannot say: URLs, names, ids, and files that must exist (resolved)."""
     from .bus import BusKeyError, check_fleet
+    from .bus.keys import check_gcs_name
 
     try:
         check_fleet(cfg.fleet)
     except BusKeyError as exc:
-        raise ConfigError(f"{w}: fleet = {cfg.fleet!r}: {exc}") from None
+        raise ConfigError(f"{w}: fleet = {cfg.fleet!r}: {exc}", "fleet") from None
+    for key in ("name", "standby_for"):
+        try:
+            if (value := getattr(cfg.mesh, key)) is not None:
+                check_gcs_name(value)
+        except BusKeyError as exc:
+            raise ConfigError(f"{w}: mesh.{key} = {value!r}: {exc}", f"mesh.{key}") from None
+    if cfg.mesh.standby_for is not None and cfg.mesh.standby_for == cfg.mesh.name:
+        raise ConfigError(
+            f"{w}: mesh.standby_for = {cfg.mesh.standby_for!r}: a GCS cannot stand by for itself",
+            "mesh.standby_for",
+        )
     for i, lc in enumerate(cfg.links):
         try:
             parse_url(lc.url)
         except LinkUrlError as exc:
-            raise ConfigError(f"{w}: link[{i}].url: {exc}") from exc
+            raise ConfigError(f"{w}: link[{i}].url: {exc}", f"link[{i}].url") from exc
     if not cfg.links:
-        raise ConfigError(f"{w}: link: at least one link is needed")
+        raise ConfigError(f"{w}: link: at least one link is needed", "link")
     outs = []
     for i, out in enumerate(cfg.mavlink_outs):
         where = "mavlink_out" if len(cfg.mavlink_outs) == 1 else f"mavlink_out[{i}]"
         try:
             parse_url(out.url)
         except LinkUrlError as exc:
-            raise ConfigError(f"{w}: {where}.url: {exc}") from exc
+            raise ConfigError(f"{w}: {where}.url: {exc}", f"{where}.url") from exc
         if out.signing_key is not None:
             path = _resolve(base, out.signing_key)
             if not path.exists():
                 raise ConfigError(
-                    f"{w}: {where}.signing_key = {out.signing_key!r}: no such file ({path})"
+                    f"{w}: {where}.signing_key = {out.signing_key!r}: no such file ({path})",
+                    f"{where}.signing_key",
                 )
             out = replace(out, signing_key=str(path))
         outs.append(out)
@@ -512,7 +576,8 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
         roster = tuple(check_vessel(v) for v in cfg.admission.roster)
     except VesselIdError as exc:
         raise ConfigError(
-            f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})"
+            f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})",
+            "admission.roster",
         ) from None
     changes: dict[str, Any] = {"source": w}
     if any(o.signing_key for o in outs):  # the operators' key files, resolved
@@ -534,7 +599,7 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             continue
         path = _resolve(base, value)
         if not (path.is_dir() if kind == "directory" else path.exists()):
-            raise ConfigError(f"{w}: {name} = {value!r}: no such {kind} ({path})")
+            raise ConfigError(f"{w}: {name} = {value!r}: no such {kind} ({path})", name)
         changes[name] = str(path)
     z = cfg.zenoh
     zfiles = {
@@ -549,17 +614,19 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
     missions = []
     for i, m in enumerate(cfg.missions):
         mw = f"{w}: mission[{i}]"
+        mp = f"mission[{i}]"
         try:
             check_vessel(m.vid)
         except VesselIdError as exc:
-            raise ConfigError(f"{mw}.vessel: {exc}") from None
+            raise ConfigError(f"{mw}.vessel: {exc}", f"{mp}.vessel") from None
         path = _resolve(base, m.file)
         if not path.exists() and m.file in BUNDLED_MISSIONS:
             missions.append(m)  # a bundled name, read as every command reads it (planner.files)
             continue
         if not path.exists():
             raise ConfigError(
-                f"{mw}.file = {m.file!r}: no such file ({path}), and not a bundled mission"
+                f"{mw}.file = {m.file!r}: no such file ({path}), and not a bundled mission",
+                f"{mp}.file",
             )
         missions.append(replace(m, file=str(path)))
     changes["missions"] = tuple(missions)
@@ -571,24 +638,28 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             path = _resolve(base, sv.area)
             if not path.exists():
                 raise ConfigError(
-                    f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area"
+                    f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area",
+                    "survey.area",
                 )
             sv = replace(sv, area=str(path))
         if not sv.vessels:
             raise ConfigError(
-                f"{w}: survey.vessels: a survey with an area needs the vessel ids that sail it"
+                f"{w}: survey.vessels: a survey with an area needs the vessel ids that sail it",
+                "survey.vessels",
             )
         for v in sv.vessels:
             try:
                 check_vessel(v)
             except VesselIdError as exc:
-                raise ConfigError(f"{w}: survey.vessels: {exc}") from None
+                raise ConfigError(f"{w}: survey.vessels: {exc}", "survey.vessels") from None
         changes["survey"] = sv
     if cfg.paths.missions is not None:
         folders = tuple(str(_resolve(base, f)) for f in cfg.paths.missions)
         for f in folders:
             if not Path(f).is_dir():
-                raise ConfigError(f"{w}: paths.missions: {f!r} is not a directory")
+                raise ConfigError(
+                    f"{w}: paths.missions: {f!r} is not a directory", "paths.missions"
+                )
         changes["paths"] = replace(cfg.paths, missions=folders)
     changes["admission"] = replace(cfg.admission, roster=roster)
     return replace(cfg, **changes)

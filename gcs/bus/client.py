@@ -24,7 +24,9 @@ from typing import Any
 
 import zenoh
 
-from gcs.vessel_id import STRIDE
+from .config import BusConfig
+from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
+from gcs.vessel_id import network_of
 
 from . import mesh
 from .config import BusConfig
@@ -144,7 +146,7 @@ def _route(
     owned = mesh.owners(session, fleet, min(timeout_s, 2.0))
     vid = _vessel_of(payload)
     if vid is not None:
-        owner = owned.get(vid // STRIDE)
+        owner = owned.get(network_of(vid))
         key = command_key(fleet) if owner is None else gcs_key(fleet, owner.name, "command")
         return _ask(session, key, data, payload, timeout_s)
     names = {c.name for c in owned.values()} | mesh.alive_names(session, fleet, min(timeout_s, 2.0))

@@ -30,7 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="URL",
         help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550",
     )
-    parser.add_argument("--baud", type=float, default=9600.0, help="radio baud rate (default 9600)")
+    from dialect.units import BAUD
+
+    parser.add_argument(
+        "--baud", type=float, default=float(BAUD), help=f"radio baud rate (default {BAUD})"
+    )
     parser.add_argument(
         "--speed",
         type=float,

@@ -108,11 +108,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="GCS heartbeat failsafe timeout, simulated seconds (default 5)",
     )
+    from dialect.units import BAUD
+
     parser.add_argument(
         "--baud",
         type=float,
-        default=9600.0,
-        help="radio baud rate for the boats' airtime pacing (default 9600)",
+        default=float(BAUD),
+        help=f"radio baud rate for the boats' airtime pacing (default {BAUD})",
     )
     parser.add_argument(
         "--signing-key",

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from dialect.budget import BITS_PER_BYTE_8N1
+from dialect.units import BITS_PER_BYTE_8N1
 
 from ..linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
-from ..vessel_id import STRIDE
+from ..vessel_id import split, vessel_id
 from . import downlink
 from .model import Action, Notice
 
@@ -96,7 +96,7 @@ class Replanning:
         for vid in sorted(
             v for v in vids if now_s - records[v].last_seen_s <= keep or v in self.registry.restored
         ):
-            net, sysid = divmod(vid, STRIDE)
+            net, sysid = split(vid)
             v = self.vessels.get(vid)
             if v is not None and not v.oceano:
                 out.setdefault(net, []).append(
@@ -114,7 +114,7 @@ class Replanning:
         return any(
             v is not None and v.signs
             for v in (
-                self.vessels.get(network * STRIDE + t.sysid) for t in active if t.kind == "oceano"
+                self.vessels.get(vessel_id(network, t.sysid)) for t in active if t.kind == "oceano"
             )
         )
 
@@ -176,7 +176,7 @@ class Replanning:
         self.dirty_channels.add(network)
         self._follow_cycle()
         for slot in plan.slots:
-            v = self.vessels[network * STRIDE + slot.sysid]
+            v = self.vessels[vessel_id(network, slot.sysid)]
             if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
                 v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
             else:

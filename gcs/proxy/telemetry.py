@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import dialect as mav
 from dialect.modes import RoverMode
+from dialect.units import compass_cdeg, compass_rad, deg_to_e7
 from simulator.vehicle.telemetry import heartbeat_message
 
 from .habits import PROTOCOL_VERSION_ID, ProtocolVersion
@@ -94,15 +95,11 @@ class VesselView:
     @property
     def compass_rad(self) -> float:
         """NED yaw: clockwise from north, [0, 2π)."""
-        return (math.pi / 2 - self.heading_rad) % (2 * math.pi)
+        return compass_rad(self.heading_rad)
 
 
 def _i16(v: float) -> int:
     return max(-32768, min(32767, round(v)))
-
-
-def _cdeg(rad: float) -> int:
-    return round(math.degrees(rad) * 100) % 36000
 
 
 def _rover_mode(mode: int | None) -> RoverMode:
@@ -144,14 +141,14 @@ def sys_status(v: VesselView) -> mav.MAVLink_sys_status_message:
 def global_position_int(v: VesselView, boot_ms: int) -> mav.MAVLink_global_position_int_message:
     return mav.MAVLink_global_position_int_message(
         boot_ms & 0xFFFFFFFF,
-        round((v.lat_deg or 0.0) * 1e7),
-        round((v.lon_deg or 0.0) * 1e7),
+        deg_to_e7(v.lat_deg or 0.0),
+        deg_to_e7(v.lon_deg or 0.0),
         round(v.home_alt_m * 1000),
         0,
         _i16(v.vy_mps * 100),
         _i16(v.vx_mps * 100),
         0,
-        _cdeg(v.compass_rad),
+        compass_cdeg(v.heading_rad),
     )
 
 
@@ -184,13 +181,13 @@ def gps_raw_int(v: VesselView, boot_ms: int) -> mav.MAVLink_gps_raw_int_message:
     return mav.MAVLink_gps_raw_int_message(
         boot_ms * 1000,
         fix,
-        round((v.lat_deg or 0.0) * 1e7),
-        round((v.lon_deg or 0.0) * 1e7),
+        deg_to_e7(v.lat_deg or 0.0),
+        deg_to_e7(v.lon_deg or 0.0),
         round(v.home_alt_m * 1000),
         eph,
         65535,
         min(65534, round(v.speed_mps * 100)),
-        _cdeg(math.atan2(v.vx_mps, v.vy_mps)),
+        compass_cdeg(math.atan2(v.vy_mps, v.vx_mps)),
         255,
     )
 
@@ -211,8 +208,8 @@ def mission_current(v: VesselView) -> mav.MAVLink_mission_current_message:
 
 def home_position(v: VesselView) -> mav.MAVLink_home_position_message:
     return mav.MAVLink_home_position_message(
-        round(v.home_lat_deg * 1e7),
-        round(v.home_lon_deg * 1e7),
+        deg_to_e7(v.home_lat_deg),
+        deg_to_e7(v.home_lon_deg),
         round(v.home_alt_m * 1000),
         0.0,
         0.0,

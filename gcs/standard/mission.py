@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dialect.units import deg_to_e7
 from planner import GeoOrigin, to_geodetic
 
 from ..uplink import MissionBook, MissionSettings
@@ -332,8 +333,8 @@ def mission_items(up: Upload, home: tuple[float, float]) -> list[tuple]:
             0.0,
             0.0,
             math.nan,
-            int(round(home[0] * 1e7)),
-            int(round(home[1] * 1e7)),
+            deg_to_e7(home[0]),
+            deg_to_e7(home[1]),
             0.0,
         )
     ]
@@ -350,8 +351,8 @@ def mission_items(up: Upload, home: tuple[float, float]) -> list[tuple]:
                 2.0,
                 0.0,
                 math.nan,
-                int(round(up.lat_deg[k] * 1e7)),
-                int(round(up.lon_deg[k] * 1e7)),
+                deg_to_e7(up.lat_deg[k]),
+                deg_to_e7(up.lon_deg[k]),
                 0.0,
             )
         )

@@ -31,6 +31,7 @@ import numpy as np
 import dialect as mav
 from dialect.budget import REDUCED_STREAM_HZ
 from dialect.messages import Valid, VesselSample
+from dialect.units import e7_to_deg
 from estimator.autopilot import AutopilotNoise
 from estimator.config import EstimatorConfig
 from gcs.fusion import Fusion, boat_envelope_config, report_interval_s
@@ -171,7 +172,7 @@ def _raw_position(
         )
     if name != "GPS_RAW_INT":
         return None
-    x, y = to_local(int(fields["lat"]) * 1e-7, int(fields["lon"]) * 1e-7, builder.origin)
+    x, y = to_local(e7_to_deg(int(fields["lat"])), e7_to_deg(int(fields["lon"])), builder.origin)
     vals = [float(x), float(y)] + [math.nan] * 6
     return VesselSample.from_readings(int(fields["time_usec"]) // 1000, vals, Valid.ALL)
 

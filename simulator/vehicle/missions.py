@@ -19,6 +19,7 @@ import numpy as np
 
 import dialect as mav
 from dialect.modes import RoverMode
+from dialect.units import DEG_PER_E7, deg_to_e7
 
 _GLOBAL_FRAMES = frozenset(
     {
@@ -95,7 +96,7 @@ class MissionItem:
         self, target_system: int, target_component: int
     ) -> mav.MAVLink_mission_item_message:
         """As the deprecated MISSION_ITEM (float degrees, or metres ×1e-4 for local frames)."""
-        scale = 1e-7 if self.frame in _GLOBAL_FRAMES else 1e-4
+        scale = DEG_PER_E7 if self.frame in _GLOBAL_FRAMES else 1e-4
         return mav.MAVLink_mission_item_message(
             target_system,
             target_component,
@@ -118,8 +119,8 @@ class MissionItem:
         if m.get_msgId() == mav.MAVLINK_MSG_ID_MISSION_ITEM:
             frame = _INT_FRAMES.get(m.frame, m.frame)
             glob = m.frame in _GLOBAL_FRAMES
-            x = int(round(m.x * 1e7)) if glob else int(round(m.x * 1e4))
-            y = int(round(m.y * 1e7)) if glob else int(round(m.y * 1e4))
+            x = deg_to_e7(m.x) if glob else int(round(m.x * 1e4))
+            y = deg_to_e7(m.y) if glob else int(round(m.y * 1e4))
             return cls(
                 m.seq,
                 frame,
@@ -174,8 +175,8 @@ def waypoint_items(home: tuple[float, float], lat_deg, lon_deg) -> list[MissionI
             0,
             0,
             0,
-            int(round(home[0] * 1e7)),
-            int(round(home[1] * 1e7)),
+            deg_to_e7(home[0]),
+            deg_to_e7(home[1]),
             0.0,
         )
     ]
@@ -191,8 +192,8 @@ def waypoint_items(home: tuple[float, float], lat_deg, lon_deg) -> list[MissionI
                 0,
                 0,
                 0,
-                int(round(la * 1e7)),
-                int(round(lo * 1e7)),
+                deg_to_e7(la),
+                deg_to_e7(lo),
                 0.0,
             )
         )

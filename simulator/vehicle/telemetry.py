@@ -25,6 +25,7 @@ from dialect.messages import WINDOW_LAST, Origin, PathAck, Result, VesselSample,
 from dialect.messages import Telemetry as TelemetryFrame
 from dialect.modes import RoverMode
 from dialect.stream import Frame
+from dialect.units import compass_cdeg, deg_to_e7, enu_from_compass
 from dialect.wrap import UINT32_RANGE
 from simulator.sensors import SensorReading
 from simulator.vehicle.config import VehicleConfig
@@ -84,11 +85,6 @@ _SENSORS = (
     | mav.MAV_SYS_STATUS_GEOFENCE
     | mav.MAV_SYS_STATUS_AHRS
 )
-
-
-def heading_cdeg(heading_enu_rad: float) -> int:
-    """ENU yaw → compass heading in centidegrees, [0, 36000)."""
-    return int(round(math.degrees(math.pi / 2 - heading_enu_rad) * 100.0)) % 36000
 
 
 def heartbeat_message(
@@ -366,21 +362,21 @@ class Telemetry:
             lat, lon = frame.latlon(s.x_m + s.vx_mps * lead_s, s.y_m + s.vy_mps * lead_s)
             return mav.MAVLink_global_position_int_message(
                 self.time_boot_ms(now_s),
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
+                deg_to_e7(lat),
+                deg_to_e7(lon),
                 alt_mm,
                 0,
                 int(round(s.vy_mps * 100)),
                 int(round(s.vx_mps * 100)),
                 0,
-                heading_cdeg(s.heading_rad),
+                compass_cdeg(s.heading_rad),
             )
         if msgid == mav.MAVLINK_MSG_ID_ATTITUDE:
             return mav.MAVLink_attitude_message(
                 self.time_boot_ms(now_s),
                 0.0,
                 0.0,
-                float(wrap_angle(math.pi / 2 - s.heading_rad)),
+                enu_from_compass(s.heading_rad),
                 0.0,
                 0.0,
                 -s.yaw_rate_radps,
@@ -399,14 +395,14 @@ class Telemetry:
                 frame.latlon(fix.x_m, fix.y_m) if fix is not None else frame.latlon(s.x_m, s.y_m)
             )
             cog = (
-                heading_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
+                compass_cdeg(math.atan2(s.vy_mps, s.vx_mps)) if s.ground_speed_mps > 0.1 else 65535
             )
             t_fix = fix.t_s if fix is not None else now_s
             return mav.MAVLink_gps_raw_int_message(
                 int(round((t_fix - self.boot_s) * 1e6)),
                 mav.GPS_FIX_TYPE_3D_FIX,
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
+                deg_to_e7(lat),
+                deg_to_e7(lon),
                 alt_mm,
                 80,
                 120,
@@ -419,7 +415,7 @@ class Telemetry:
             return mav.MAVLink_vfr_hud_message(
                 s.ground_speed_mps,
                 s.ground_speed_mps,
-                heading_cdeg(s.heading_rad) // 100,
+                compass_cdeg(s.heading_rad) // 100,
                 thr,
                 0.0,
                 0.0,
@@ -446,8 +442,8 @@ class Telemetry:
             hx, hy = frame.local([lat], [lon])
             rx, ry = frame.to_reported(float(hx[0]), float(hy[0]))
             return mav.MAVLink_home_position_message(
-                int(round(lat * 1e7)),
-                int(round(lon * 1e7)),
+                deg_to_e7(lat),
+                deg_to_e7(lon),
                 alt_mm,
                 ry,
                 rx,
@@ -461,8 +457,8 @@ class Telemetry:
         if msgid == mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
             origin = frame.origin
             return mav.MAVLink_gps_global_origin_message(
-                int(round(origin.lat_deg * 1e7)),
-                int(round(origin.lon_deg * 1e7)),
+                deg_to_e7(origin.lat_deg),
+                deg_to_e7(origin.lon_deg),
                 int(round(origin.alt_m * 1000)),
                 int(round((now_s - self.boot_s) * 1e6)),
             )
@@ -528,7 +524,6 @@ __all__ = [
     "REQUESTABLE",
     "STANDARD_STREAMS",
     "Telemetry",
-    "heading_cdeg",
     "heartbeat_message",
     "mission_current_message",
 ]
