@@ -29,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, 
 from dialect import messages as dm  # noqa: E402
 from dialect.budget import realistic_samples  # noqa: E402
 from dialect.stream import Encoder  # noqa: E402
-from gcs.store import WAL_MAX_BYTES, PathRecord, Store, VesselRecord  # noqa: E402
+from gcs.core.records import PathRecord, VesselRecord  # noqa: E402
+from gcs.store import WAL_MAX_BYTES, Store  # noqa: E402
 from gcs.tlog import TlogWriter, tlog_files  # noqa: E402
 
 

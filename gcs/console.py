@@ -6,7 +6,7 @@ wall clock in; :meth:`FleetView.render` turns the latest state, link and path of
 vessel into a fixed-width table. Payloads of an unknown schema (another version, another
 kind), keys outside the fleet's key space and non-object payloads are counted and ignored,
 so a newer GCS never crashes an older console. The fields read are listed in
-:mod:`gcs.bus.payloads`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
+:mod:`gcs.schemas`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
 vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*/alive``)
 so the table can say which fleets are there: a console started with the wrong ``--fleet``
 says so instead of showing an empty table. With several GCS processes on the mesh
@@ -29,7 +29,7 @@ from gcs.bus.client import FleetsSeen, GcsPresence, Presence, PresenceSynced, Re
 from gcs.bus.keys import (ALIVE, KINDS, check_fleet, parse_claim_key, parse_gcs_alive_key, parse_survey_key,
                           parse_vessel_key)
 from gcs.bus.mesh import Claim, winners
-from gcs.bus.payloads import SCHEMAS, SURVEY_SCHEMAS
+from gcs.schemas import SCHEMAS, SURVEY_SCHEMAS
 from gcs.vessel_id import STRIDE
 
 _COLUMNS = (

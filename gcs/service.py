@@ -28,7 +28,7 @@ from typing import Any
 
 from planner.files import TRUSTED, FileAccess
 
-from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
+from .schemas import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
 from .errors import CommandFailed, NotOwner, StoreError
 from .files import OperatorFiles, allowed_folders
@@ -192,7 +192,7 @@ class GcsService:
                                     gcs_name=self.mesh.name if self.mesh is not None else None)
 
     def _open_standard(self, name: str, url: str, network: int) -> None:
-        from .standard import StandardLink, VesselIO, transfer_timeout_s
+        from .standard.mavsdk import StandardLink, VesselIO, transfer_timeout_s
 
         def vid(sysid: int) -> int:
             return vessel_id(network, sysid)
@@ -309,7 +309,7 @@ class GcsService:
                 if self.bus is not None and not self._standing_by:
                     (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.vid)
             elif isinstance(a, Drive):
-                from .standard import StandardOp
+                from .standard.mavsdk import StandardOp
 
                 network, sysid = split(a.vid)
                 ops = self._standard_ops.setdefault(network, {})

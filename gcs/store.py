@@ -35,7 +35,7 @@ as small updates. A record that
 would not pass the load check is not written (counted in ``rejected``): the file always loads.
 
 Each network's link plan and what each of its boats acknowledged (table ``channel``, one JSON
-record per network, :class:`ChannelRecord`) let a restarted GCS run the plan its boats still keep
+record per network, :class:`gcs.core.records.ChannelRecord`) let a restarted GCS run the plan its boats still keep
 to (:mod:`gcs.core.durability`); its rows are checked like the others (a plan whose slots do not fit
 its cycle, an id out of range, is an error naming the row).
 
@@ -56,19 +56,19 @@ import os
 import sqlite3
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from dialect.wrap import next_id
 
+from .core.records import ChannelRecord, PathRecord, VesselRecord
 from .errors import LinkPlanError, StoreError
-from .linkplan import ChannelPlan, plan_from_record, plan_record
+from .linkplan import plan_from_record, plan_record
 from .lograte import RateLimitedLog
 from .vessel_id import VesselIdError, check, check_network
 
-__all__ = ["APPLICATION_ID", "ChannelRecord", "PathRecord", "SCHEMA_VERSION", "Store", "StoreError", "VesselRecord"]
+__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "Store", "StoreError"]
 
 log = logging.getLogger("oceano.gcs.store")
 
@@ -126,36 +126,6 @@ MAX_SURVEY_DOC = 64 * 1024 * 1024
 CHANNEL_TABLE = "CREATE TABLE IF NOT EXISTS channel (network INTEGER PRIMARY KEY, doc TEXT NOT NULL)"
 CHANNEL_RECORD_SCHEMA = "oceano.channel-state/1"
 MAX_CHANNEL_DOC = 1024 * 1024
-
-
-@dataclass(frozen=True)
-class ChannelRecord:
-    """A network's link plan and the plan id each of its vessels (by system id) acknowledged last."""
-
-    network: int
-    plan: ChannelPlan
-    acked: dict[int, int]
-    origin_held: tuple[int, ...] = ()  # system ids that acknowledged ``origin``
-    origin: tuple[float, float] | None = None  # the GCS's origin then (latitude, longitude, degrees)
-
-
-@dataclass(frozen=True)
-class PathRecord:
-    path_id: int
-    points: np.ndarray  # (M, 3)
-    held_first: int
-    held_end: int
-    current_index: int
-    payload: dict
-
-
-@dataclass(frozen=True)
-class VesselRecord:
-    vid: int  # vessel id
-    kind: str
-    next_path_id: int
-    estimate: dict | None
-    path: PathRecord | None
 
 
 class _Invalid(ValueError):

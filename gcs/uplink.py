@@ -6,14 +6,14 @@ protocol's recommendations (1.5 s for an acknowledgement, 5 retries) stretched b
 a vessel answers only in its own slot, so an acknowledgement can take a whole cycle plus the
 frames' airtime, and the timeout is never shorter than that. :class:`PathUplink` is the oceano
 boat's :class:`gcs.core.mission.MissionUplink`; :class:`MissionBook` is the bookkeeping every
-mission uplink shares (its counters and its durable record).
+mission uplink shares (its counters), :class:`StoredPath` what a mission resumes from.
 """
 
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
@@ -22,10 +22,6 @@ from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, 
 from planner import GeoOrigin
 
 from .errors import UplinkError
-
-if TYPE_CHECKING:
-    from .store import PathRecord
-
 
 @dataclass(frozen=True)
 class UplinkTiming:
@@ -74,8 +70,18 @@ class PathProgress:
     total: int
 
 
+class StoredPath(Protocol):
+    """What a mission resumes from: a stored path and its progress (:class:`gcs.core.records.PathRecord`)."""
+
+    path_id: int
+    points: np.ndarray  # (M, 3): x m, y m (local ENU), speed m/s
+    held_first: int
+    held_end: int
+    current_index: int
+
+
 class MissionBook:
-    """Counters and the durable record, kept alike by every mission uplink (a mixin)."""
+    """Counters kept alike by every mission uplink (a mixin)."""
 
     path_id: int
     points: np.ndarray
@@ -90,11 +96,6 @@ class MissionBook:
         """``windows_sent``, ``windows_acked``, ``retries``, ``failures``, ``last_ack_delay_s``."""
         return {"windows_sent": self.windows_sent, "windows_acked": self.windows_acked,
                 "retries": self.retries_total, "failures": self.failures, "last_ack_delay_s": self.last_ack_delay_s}
-
-    def to_record(self, payload: dict) -> PathRecord:
-        from .store import PathRecord
-
-        return PathRecord(self.path_id, self.points, self.held_first, self.held_end, self.current_index, payload)
 
 
 #: :meth:`PathUplink.start_near`: how far from the path (m) and how far along it (points) a
@@ -159,7 +160,7 @@ class PathUplink(MissionBook):
                    lookahead_points=settings.lookahead_points, timing=settings.timing)
 
     @classmethod
-    def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> PathUplink:
+    def from_record(cls, sysid: int, record: StoredPath, settings: MissionSettings) -> PathUplink:
         """Resume a stored path: the vessel holds ``held_first..held_end`` and is at ``current_index``."""
         up = cls(sysid, record.path_id, record.points, window_points=settings.window_points,
                  lookahead_points=settings.lookahead_points, timing=settings.timing,

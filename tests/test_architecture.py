@@ -1,12 +1,17 @@
-"""The shape of the house: dependencies run one way, and no module imports itself in a circle.
+"""The shape of the house: dependencies run one way, no cycles, sans-IO cores, one name a class.
 
 ``dialect`` imports nothing of ours; ``estimator`` and ``planner`` only ``dialect`` (and not each
 other); ``simulator`` those three; ``gcs`` may use everything and nothing imports ``gcs`` but
-``gcs`` (tests and benchmarks aside). The contracts live in ``pyproject.toml``
-(``[tool.importlinter]``) and are checked here by import-linter, in a child process so that its
-additions to ``sys.path`` stay out of this one. Its layers contract says nothing of cycles
-between the modules of one package, so the same graph is also read here from the source with
-:mod:`ast`: every import, at module level or inside a function, resolved to the module it names.
+``gcs`` (tests and benchmarks aside). The sans-IO cores (the ``sans-io`` contract's sources) import
+no sqlite3, asyncio, socket, zenoh, mavsdk or aiohttp, neither themselves nor through any module
+of ours they import. The contracts live in ``pyproject.toml`` (``[tool.importlinter]``) and are
+checked here by import-linter, in a child process so that its additions to ``sys.path`` stay out
+of this one. Its layers contract says nothing of cycles between the modules of one package, and
+its graph has no edge for the package faces Python runs before a module (``import a.b.c`` runs
+``a/__init__.py`` and ``a/b/__init__.py`` first), so the same graph is also read here from the
+source with :mod:`ast`: every import, at module level or inside a function, resolved to the
+module it names, plus those faces. A class name is defined once in our packages, so that a name
+in a traceback or a review says which class it is.
 """
 
 from __future__ import annotations
@@ -15,7 +20,8 @@ import ast
 import os
 import subprocess
 import sys
-from collections import defaultdict
+import tomllib
+from collections import defaultdict, deque
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -57,8 +63,11 @@ def _resolve(name: str, modules: dict[str, Path]) -> str | None:
     return None
 
 
-def _imports(name: str, path: Path, modules: dict[str, Path]) -> list[tuple[str, int]]:
-    """``(imported module, line)`` for every import of ours in the module ``name``."""
+def _imports(name: str, path: Path, modules: dict[str, Path],
+             external: frozenset[str] = frozenset()) -> list[tuple[str, int]]:
+    """``(imported module, line)`` for every import of ours in the module ``name``.
+
+    A top-level module named in ``external`` (``asyncio``) counts too, by that name."""
     is_package = path.name == "__init__.py"
     package = name if is_package else name.rpartition(".")[0]
     found: list[tuple[str, int]] = []
@@ -79,6 +88,8 @@ def _imports(name: str, path: Path, modules: dict[str, Path]) -> list[tuple[str,
             resolved = _resolve(target, modules)
             if resolved is not None and resolved != name:
                 found.append((resolved, node.lineno))
+            elif resolved is None and target.split(".")[0] in external:
+                found.append((target.split(".")[0], node.lineno))
     return found
 
 
@@ -126,6 +137,62 @@ def _cycles(nodes: list[str], edges: dict[str, dict[str, int]]) -> list[list[str
     return out
 
 
+def _sans_io_contract() -> tuple[list[str], frozenset[str]]:
+    """The ``sans-io`` contract's source modules and forbidden modules, from ``pyproject.toml``."""
+    config = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    (contract,) = [c for c in config["tool"]["importlinter"]["contracts"] if c["id"] == "sans-io"]
+    return contract["source_modules"], frozenset(contract["forbidden_modules"])
+
+
+def _run_graph(modules: dict[str, Path], forbidden: frozenset[str]) -> dict[str, dict[str, int]]:
+    """What running each module imports: its imports of ours and of ``forbidden``, and its faces.
+
+    A face (an ancestor package's ``__init__``) is given line 0: no line of the module names it."""
+    edges: dict[str, dict[str, int]] = defaultdict(dict)
+    for name, path in modules.items():
+        for target, line in _imports(name, path, modules, forbidden):
+            edges[name].setdefault(target, line)
+        parts = name.split(".")
+        for i in range(1, len(parts)):
+            if ".".join(parts[:i]) in modules:
+                edges[name].setdefault(".".join(parts[:i]), 0)
+    return edges
+
+
+def _io_chains(sources: list[str], forbidden: frozenset[str], modules: dict[str, Path],
+               edges: dict[str, dict[str, int]]) -> dict[tuple[str, str], list[str]]:
+    """The shortest chain from each source (a module or a package: all of it) to each forbidden
+    module it reaches, by ``(source, forbidden)`` (a breadth-first walk of ``edges``)."""
+    out: dict[tuple[str, str], list[str]] = {}
+    for source in sources:
+        came: dict[str, str | None] = {m: None for m in modules if m == source or m.startswith(source + ".")}
+        queue = deque(sorted(came))
+        while queue:
+            v = queue.popleft()
+            for w in sorted(edges.get(v, {})):
+                if w in forbidden:
+                    if (source, w) not in out:
+                        chain, u = [w, v], came[v]
+                        while u is not None:
+                            chain.append(u)
+                            u = came[u]
+                        out[source, w] = chain[::-1]
+                elif w not in came:
+                    came[w] = v
+                    queue.append(w)
+    return out
+
+
+def _class_names() -> dict[str, list[str]]:
+    """``file:line`` of every class definition in our packages, by class name."""
+    out: dict[str, list[str]] = defaultdict(list)
+    for name, path in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            if isinstance(node, ast.ClassDef):
+                out[node.name].append(f"{path.relative_to(REPO)}:{node.lineno}")
+    return out
+
+
 def test_import_linter_contracts_are_kept() -> None:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
@@ -134,7 +201,7 @@ def test_import_linter_contracts_are_kept() -> None:
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True,
                           timeout=240)
     assert proc.returncode == 0, f"import-linter: a contract is broken\n{proc.stdout}\n{proc.stderr}"
-    assert "3 kept, 0 broken" in proc.stdout, proc.stdout
+    assert "4 kept, 0 broken" in proc.stdout, proc.stdout
 
 
 def test_every_import_runs_with_the_direction() -> None:
@@ -169,3 +236,34 @@ def test_the_cycle_check_sees_a_cycle() -> None:
     modules = {"p": Path("p/__init__.py"), "p.a": Path("p/a.py"), "p.b": Path("p/b.py")}
     assert _resolve("p.a.thing", modules) == "p.a" and _resolve("p.zzz", modules) == "p"
     assert _resolve("numpy.linalg", modules) is None
+
+
+def test_the_sans_io_cores_load_no_io_through_a_package_face() -> None:
+    # import-linter follows the imports a module writes; Python also runs the faces above each
+    # module it loads, and a face that imports its shell (gcs.standard once loaded MAVSDK and
+    # asyncio for the core's gcs.standard.mission) brings I/O in by the side door.
+    sources, forbidden = _sans_io_contract()
+    modules = _modules()
+    assert {"gcs.core", "dialect", "estimator", "planner"} <= set(sources) and "asyncio" in forbidden
+    missing = [s for s in sources if not any(m == s or m.startswith(s + ".") for m in modules)]
+    assert missing == [], f"sans-io sources that are no module of ours: {missing}"
+    chains = _io_chains(sources, forbidden, modules, _run_graph(modules, forbidden))
+    found = [f"{source} loads {io}: " + " -> ".join(chain) for (source, io), chain in sorted(chains.items())]
+    assert found == [], "sans-IO modules that load I/O:\n" + "\n".join(found)
+
+
+def test_the_io_check_sees_a_face() -> None:
+    # The check itself: p.core imports q.pure, whose face q imports q.shell, which imports socket.
+    modules = {m: Path(m.replace(".", "/") + ".py") for m in ("p", "p.core", "q", "q.pure", "q.shell")}
+    edges = {"p.core": {"q.pure": 3}, "q.pure": {"q": 0}, "q": {"q.shell": 1}, "q.shell": {"socket": 2}}
+    assert _io_chains(["p"], frozenset({"socket"}), modules, edges) == {
+        ("p", "socket"): ["p.core", "q.pure", "q", "q.shell", "socket"]}
+    assert _io_chains(["q.pure"], frozenset({"sqlite3"}), modules, edges) == {}
+
+
+def test_each_class_name_is_defined_once() -> None:
+    names = _class_names()
+    assert len(names) > 200  # the walk found the classes
+    twice = {name: where for name, where in sorted(names.items()) if len(where) > 1}
+    assert twice == {}, "class names defined more than once:\n" + "\n".join(
+        f"  {name}: {', '.join(where)}" for name, where in twice.items())

@@ -1,7 +1,8 @@
 """The GCS's Zenoh side: fan the fused fleet state out to any number of consoles.
 
 One module a role: :mod:`~gcs.bus.keys` (the key space ``oceano/<fleet>/...``),
-:mod:`~gcs.bus.payloads` (the JSON payloads, their schemas and the command codec),
+:mod:`~gcs.bus.payloads` (the payloads' encoder and the command codec; the schema names are
+:mod:`gcs.schemas`),
 :mod:`~gcs.bus.acl` (logins and the access control by role), :mod:`~gcs.bus.gate` (logins throttled
 per source address), :mod:`~gcs.bus.config` (:class:`BusConfig`, TLS included),
 :mod:`~gcs.bus.session` (:class:`FleetBus`, the GCS's session), :mod:`~gcs.bus.client`
@@ -11,6 +12,10 @@ replies), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in ``__
 public face: ``from gcs.bus import FleetBus``.
 """
 
+from .acl import ACL_MESSAGES, GCS_USER, access_control, check_private, read_credentials, read_users_file
+from .client import FleetWatch, asyncio_handler, send_command
+from .config import (ENDPOINT_FORM, ENDPOINT_PROTOCOLS, MODES, BusConfig, check_endpoint, parse_cfg_override,
+                     zenoh_reason)
 from .errors import (
     BusClosedError,
     BusConfigError,
@@ -25,6 +30,7 @@ from .errors import (
     NetworkClaimed,
     NotOwner,
 )
+from .gate import GateStats, LoginGate, LoginThrottle
 from .keys import (
     ALIVE,
     EVERY_FLEET_ALIVE,
@@ -41,47 +47,12 @@ from .keys import (
     vessel_key,
     vessels_key,
 )
-from .payloads import (
-    MAX_COMMAND_BYTES,
-    MAX_COMMAND_DEPTH,
-    SCHEMA_GNSS,
-    SCHEMA_LINK,
-    SCHEMA_PATH,
-    SCHEMA_SAMPLE,
-    SCHEMA_STATE,
-    SCHEMAS,
-    encode_payload,
-    json_depth,
-)
-
-# The Zenoh session's modules load on first use (PEP 562): the core imports the payload
-# schemas and the key space from here, and stays free of Zenoh (a sans-IO core, a quick replay).
-_LAZY = {
-    **dict.fromkeys(("ACL_MESSAGES", "GCS_USER", "access_control", "check_private", "read_credentials",
-                     "read_users_file"), "acl"),
-    **dict.fromkeys(("GateStats", "LoginGate", "LoginThrottle"), "gate"),
-    **dict.fromkeys(("FleetWatch", "asyncio_handler", "send_command"), "client"),
-    **dict.fromkeys(("ENDPOINT_FORM", "ENDPOINT_PROTOCOLS", "MODES", "BusConfig", "check_endpoint",
-                     "parse_cfg_override", "zenoh_reason"), "config"),
-    **dict.fromkeys(("BusStats", "CommandHandler", "FleetBus"), "session"),
-}
-
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
+from .payloads import MAX_COMMAND_BYTES, MAX_COMMAND_DEPTH, encode_payload, json_depth
+from .session import BusStats, CommandHandler, FleetBus
 
 __all__ = [
     "ACL_MESSAGES", "ALIVE", "ENDPOINT_FORM", "ENDPOINT_PROTOCOLS", "EVERY_FLEET_ALIVE", "FLEET_NAME_RULE",
-    "GCS_USER", "KEY_ROOT", "KINDS", "MAX_COMMAND_BYTES", "MAX_COMMAND_DEPTH", "MODES", "SCHEMAS",
-    "SCHEMA_GNSS", "SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_SAMPLE", "SCHEMA_STATE",
+    "GCS_USER", "KEY_ROOT", "KINDS", "MAX_COMMAND_BYTES", "MAX_COMMAND_DEPTH", "MODES",
     "BusClosedError", "BusConfig", "BusConfigError", "BusError", "BusKeyError", "BusOpenError",
     "BusPayloadError", "BusStats", "GateStats", "LoginGate", "LoginThrottle", "check_private", "CommandHandler", "CommandPayloadError", "CommandRefused",
     "CommandReplyError", "CommandTimeout", "FleetBus", "FleetWatch", "NetworkClaimed", "NotOwner",

@@ -1,24 +1,11 @@
-"""The bus's JSON payloads: their schema names, the encoder, and the operator-command codec.
+"""The bus's JSON payloads: the encoder and the operator-command codec.
 
 Every payload is a JSON object with a ``schema`` field, so any language's Zenoh client can
-read it; the schema names are defined here once (:data:`SCHEMA_STATE` and the others) for
-the GCS that writes them and the consoles and tools that read them. Operator commands are
+read it; the schema names and the payload contract are :mod:`gcs.schemas` (beside the
+builders' contract, shared with the consoles and tools that read them). Operator commands are
 JSON objects with a ``verb``, bounded in size and depth before they are parsed, and answered
 with an ``{"ok": true, "result": {...}}`` or ``{"ok": false, "error": {...}}`` envelope.
 Nothing here does I/O.
-
-Payload contract (the GCS core builds them; all fields optional except ``schema``; the
-console reads the ones named here and shows ``-`` for what is missing). Every payload names
-its vessel by ``vessel`` (the vessel id in the key, :mod:`gcs.vessel_id`), ``network`` and
-``sysid`` (its MAVLink system id on that network; equal to ``vessel`` on network 0).
-
-- ``oceano.state/1``: ``kind`` ("oceano" | "standard"), ``t_s``, ``x_m``, ``y_m``
-  (local ENU), ``lat_deg``, ``lon_deg``, ``speed_mps``, ``heading_rad`` (ENU yaw, CCW from
-  east), ``sigma_pos_m`` (or ``sigma_x_m`` and ``sigma_y_m``), ``mission``
-  (``current_index``, ``total``, ``progress`` 0..1).
-- ``oceano.path/1``: ``path_id``, ``points`` (a count, or a list of points),
-  ``x_m``, ``y_m``, ``lat_deg``, ``lon_deg``.
-- ``oceano.link/1``: ``loss`` (fraction 0..1), ``lost``, frame counts, airtime.
 """
 
 from __future__ import annotations
@@ -32,23 +19,9 @@ from typing import Any
 import numpy as np
 import orjson
 
+from ..schemas import SCHEMAS, SURVEY_SCHEMAS
 from .errors import BusPayloadError, CommandPayloadError, CommandRefused, CommandReplyError
 
-SCHEMA_STATE = "oceano.state/1"
-SCHEMA_PATH = "oceano.path/1"
-SCHEMA_LINK = "oceano.link/1"
-#: Records of the GCS's ``states_out`` file only (not put on the bus): a standard boat's raw
-#: receiver fix (GPS_RAW_INT) and the position it reported.
-SCHEMA_GNSS = "oceano.gnss/1"
-SCHEMA_SAMPLE = "oceano.sample/1"
-#: A fleet survey's payloads (``survey/<id>/{plan,lines,coverage}``, built by :mod:`gcs.survey.record`).
-SCHEMA_SURVEY_PLAN = "oceano.survey.plan/1"
-SCHEMA_SURVEY_LINES = "oceano.survey.lines/1"
-SCHEMA_SURVEY_COVERAGE = "oceano.survey.coverage/1"
-SURVEY_SCHEMAS: Mapping[str, str] = {"plan": SCHEMA_SURVEY_PLAN, "lines": SCHEMA_SURVEY_LINES,
-                                     "coverage": SCHEMA_SURVEY_COVERAGE}
-#: The schema each kind of vessel payload carries.
-SCHEMAS: Mapping[str, str] = {"state": SCHEMA_STATE, "path": SCHEMA_PATH, "link": SCHEMA_LINK}
 #: The largest command payload the GCS reads (bytes); a bigger one is refused unread.
 MAX_COMMAND_BYTES = 64 * 1024
 #: The deepest nesting of arrays and objects a command payload may have. Python's json

@@ -1,15 +1,15 @@
-"""What of a vessel outlives the process: its records for :mod:`gcs.store`, and taking them back.
+"""What of a vessel outlives the process: its records (:mod:`gcs.core.records`), and taking them back.
 
 A vessel's durable record is its kind, its next path id, its latest state payload and its
 mission (the path, what the vessel holds of it and how far it has got, plus the path's
-payload). The mission writes and reads its own part (:class:`gcs.core.mission.MissionUplink`'s
-``to_record`` / ``from_record``), so a restart resumes an oceano boat's windows and a stock
-boat's standard missions alike, where each had got to. These functions change only the
+payload). The mission's part is written by :func:`gcs.core.mission.path_record` and read back by
+the mission itself (:class:`gcs.core.mission.MissionUplink`'s ``from_record``), so a restart
+resumes an oceano boat's windows and a stock boat's standard missions alike, where each had got to. These functions change only the
 vessels they are given; the core (:meth:`gcs.core.GcsCore.snapshot` and ``restore``) chooses
 which and keeps the fleet's path-id counter.
 
-A network's durable record (:class:`gcs.store.ChannelRecord`) is its link plan and the plan id
-each of its vessels acknowledged, with the origin they hold: a restarted GCS runs the same plan
+A network's durable record (:class:`gcs.core.records.ChannelRecord`) is its link plan and the plan
+id each of its vessels acknowledged, with the origin they hold: a restarted GCS runs the same plan
 (:meth:`gcs.core.channel.Channel.restore`), sends no boat a plan or an origin it holds, and
 takes each restored vessel back as *not yet heard* (:meth:`gcs.registry.Registry.restore`): in
 its slot, not lost before :data:`RESTORE_GRACE_CYCLES` cycles, found by its first frame.
@@ -20,12 +20,12 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 
 from ..registry import Registry
-from ..store import ChannelRecord, VesselRecord
 from ..uplink import CommandUplink
 from ..vessel_id import STRIDE
 from .channel import PHASE_LISTEN_CYCLES, Channel
-from .mission import mission_type
+from .mission import mission_type, path_record
 from .model import Action, CoreConfig, Notice, Publish, Vessel
+from .records import ChannelRecord, VesselRecord
 
 #: A restored vessel is not declared lost before this many cycles after the restart (the listen
 #: for the boats' phase and the cycles after the first beacon): silent for that long, it is lost.
@@ -38,7 +38,7 @@ def snapshot(vessels: Iterable[Vessel], state_payload: Callable[[Vessel], dict])
     for v in vessels:
         path = None
         if v.path is not None and v.path_payload is not None:
-            path = v.path.to_record(v.path_payload)
+            path = path_record(v.path, v.path_payload)
         out.append(VesselRecord(v.vid, v.kind, v.next_path_id, state_payload(v) if v.fused is not None else None,
                                 path))
     return out

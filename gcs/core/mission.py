@@ -5,7 +5,7 @@ the core's uplink slot); a stock boat flies it as windowed standard missions
 (:class:`gcs.standard.StandardMission`, driven by the MAVSDK shell). The core plans, publishes,
 reports and persists both through :class:`MissionUplink` alone: progress (``current_index``,
 ``held_end``, ``total``, ``finished``, ``path_id``), the counters of status and link payloads, and
-a durable record (``to_record`` / ``from_record``). Which one a vessel gets is decided once, by
+a durable record (:func:`path_record` / ``from_record``). Which one a vessel gets is decided once, by
 its kind, in :func:`mission_type`; nothing else asks which one it has, and nothing outside the
 two classes writes their internals.
 """
@@ -17,12 +17,11 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from ..standard.mission import StandardMission
-from ..uplink import MissionSettings, PathUplink
+from ..uplink import MissionSettings, PathUplink, StoredPath
+from .records import PathRecord
 
 if TYPE_CHECKING:
     from typing import Self
-
-    from ..store import PathRecord
 
 #: The counters every mission uplink keeps, as status and link payloads name them.
 UPLINK_COUNTERS = ("windows_sent", "windows_acked", "retries", "failures", "last_ack_delay_s")
@@ -56,16 +55,19 @@ class MissionUplink(Protocol):
     def details(self) -> dict:
         """Counters of this kind of uplink only (status)."""
 
-    def to_record(self, payload: dict) -> PathRecord:
-        """The durable record of this path and its progress (``payload``: its ``oceano.path/1``)."""
-
     @classmethod
     def plan(cls, sysid: int, path_id: int, points: np.ndarray, settings: MissionSettings) -> Self:
         """A new path, from its first point."""
 
     @classmethod
-    def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> Self:
+    def from_record(cls, sysid: int, record: StoredPath, settings: MissionSettings) -> Self:
         """A stored path, resumed where the vessel had got to."""
+
+
+def path_record(mission: MissionUplink, payload: dict) -> PathRecord:
+    """The durable record of ``mission``'s path and progress (``payload``: its ``oceano.path/1``)."""
+    return PathRecord(mission.path_id, mission.points, mission.held_first, mission.held_end, mission.current_index,
+                      payload)
 
 
 def mission_type(kind: str) -> type[MissionUplink]:
@@ -73,4 +75,4 @@ def mission_type(kind: str) -> type[MissionUplink]:
     return PathUplink if kind == "oceano" else StandardMission
 
 
-__all__ = ["MissionSettings", "MissionUplink", "UPLINK_COUNTERS", "mission_type"]
+__all__ = ["MissionSettings", "MissionUplink", "UPLINK_COUNTERS", "mission_type", "path_record"]

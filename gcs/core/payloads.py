@@ -1,7 +1,7 @@
 """The payloads the core publishes and reports: a vessel's state, path, link and status.
 
 :class:`Payloads` builds the ``oceano.state/1``, ``oceano.path/1`` and ``oceano.link/1``
-objects (the schema names are the bus's, :mod:`gcs.bus.payloads`, defined once there) and the
+objects (their schema names and contract: :mod:`gcs.schemas`, defined once there) and the
 per-vessel entry of the ``status`` command, from what the core hands it: vessels, fused
 states, registry records, channel plans, fusion counts. States are rounded and placed on the
 globe together, a flush's worth at once (:func:`gcs._display.display_rows`), with the
@@ -21,7 +21,7 @@ from dialect.modes import mode_name
 from planner import GeoOrigin
 
 from .._display import display_rows
-from ..bus.payloads import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE
+from ..schemas import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE
 from ..fusion import FusedState
 from ..linkplan import ChannelPlan
 from ..registry import VesselRecord

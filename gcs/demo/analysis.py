@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gcs.bus.payloads import SCHEMA_GNSS, SCHEMA_PATH, SCHEMA_SAMPLE, SCHEMA_STATE
+from gcs.schemas import SCHEMA_GNSS, SCHEMA_PATH, SCHEMA_SAMPLE, SCHEMA_STATE
 from simulator.paths import cross_track_error
 
 if TYPE_CHECKING:

@@ -43,7 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.bus.payloads import SCHEMA_STATE
+from gcs.schemas import SCHEMA_STATE
 from gcs.errors import DemoError
 from planner import bundled_mission_path
 

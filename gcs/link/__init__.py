@@ -2,8 +2,11 @@
 
 :mod:`gcs.link.urls` parses ``udpin:``/``udpout:``/``tcp:``/``tcpin:``/``serial:`` URLs
 (pymavlink's, MAVProxy's and MAVSDK's spellings), the one parser of link URLs in the project;
-:mod:`gcs.link.transports` opens them as thin asyncio transports (UDP, TCP and serial). The sans-IO cores of the GCS and of the simulator never
-import these: a shell opens the link and hands the core bytes.
+:mod:`gcs.link.transports` opens them as thin asyncio transports (UDP, TCP and serial). The
+sans-IO cores of the GCS and of the simulator never import this package (its face loads the
+transports, and with them asyncio and sockets): a shell opens the link and hands the core bytes.
+``tests/test_architecture.py`` keeps it so (the ``sans-io`` contract of ``pyproject.toml``, and
+the package faces every import runs).
 """
 
 from gcs.link.transports import Link, SerialLink, TcpLink, TransportError, UdpLink, is_datagram, open_link

@@ -15,17 +15,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from planner import GeoOrigin, to_geodetic
 
-from ..uplink import MissionBook, MissionSettings
+from ..uplink import MissionBook, MissionSettings, StoredPath
 from .errors import StandardError
-
-if TYPE_CHECKING:
-    from ..store import PathRecord
 
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_FRAME_GLOBAL_INT = 5
@@ -148,7 +144,7 @@ class StandardMission(MissionBook):
                    refill_items=settings.standard_refill_items, every=settings.standard_every)
 
     @classmethod
-    def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> StandardMission:
+    def from_record(cls, sysid: int, record: StoredPath, settings: MissionSettings) -> StandardMission:
         """Resume a stored path at the waypoint the boat was heading to (its first window is uploaded anew)."""
         m = cls.plan(sysid, record.path_id, record.points, settings)
         m.current_k = int(np.searchsorted(m.keep, record.current_index))

@@ -25,7 +25,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from planner import VehicleLimits
 from planner.survey_area import SurveyLines
 
-from ..bus.payloads import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
+from ..schemas import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
 from ..errors import SurveyError
 from .book import LINE_STATES, MAX_TRACK_POINTS, SurveyBook
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from gcs.bus.client import Received
 from gcs.bus.keys import vessel_key
 from gcs.bus.errors import BusKeyError
-from gcs.bus.payloads import SCHEMAS
+from gcs.schemas import SCHEMAS
 from gcs.errors import GcsError
 
 from .feed import Message, WebFeed

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from gcs.lograte import RateLimitedLog
-from gcs.store import WAL_MAX_BYTES, PathRecord, Store, VesselRecord
+from gcs.core.records import PathRecord, VesselRecord
+from gcs.store import WAL_MAX_BYTES, Store
 from gcs.tlog import TlogWriter
 
 FRAME = bytes([0xFE, 0, 1, 1, 1, 0, 0x12, 0x34])  # a MAVLink 1 frame with an empty payload

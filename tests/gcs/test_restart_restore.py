@@ -17,11 +17,12 @@ from dialect.modes import RoverMode
 from dialect.stream import Encoder, FrameParser
 from gcs.core import CoreConfig, GcsCore, Notice, Send
 from gcs.core.channel import PHASE_LISTEN_CYCLES, Channel, boats_phase
+from gcs.core.records import ChannelRecord
 from gcs.errors import LinkPlanError, StoreError
 from gcs.linkplan import VesselTraffic, plan_channel, plan_from_record, plan_record
 from gcs.registry import Registry, VesselFound, VesselLost
 from gcs.sitl.harness import Harness
-from gcs.store import ChannelRecord, Store
+from gcs.store import Store
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
 

@@ -13,8 +13,8 @@ from dialect.budget import ARDUPILOT_STREAM_HZ, REDUCED_STREAM_HZ, LinkParams, s
 from dialect.messages import Valid, VesselSample
 from gcs.core import CommandError, CoreConfig, Drive, GcsCore, Publish
 from gcs.linkplan import VesselTraffic, plan_channel
-from gcs.standard import (SampleBuilder, StandardError, StandardMission, decimate, link_timeout_s, mavsdk_url,
-                          mission_items)
+from gcs.standard import SampleBuilder, StandardError, StandardMission, decimate, mission_items
+from gcs.standard.mavsdk import link_timeout_s, mavsdk_url
 from planner import GeoOrigin, to_geodetic
 
 ORIGIN = GeoOrigin(57.0525, 9.9270, 0.0)

@@ -12,7 +12,8 @@ import pytest
 from dialect._generated import oceano as mav
 from dialect.stream import Encoder
 from gcs.demo import free_udp_port
-from gcs.standard import MAVSDK_DEFAULT_TIMEOUT_S, StandardError, set_transfer_timeout, transfer_timeout_s
+from gcs.standard import StandardError
+from gcs.standard.mavsdk import MAVSDK_DEFAULT_TIMEOUT_S, set_transfer_timeout, transfer_timeout_s
 
 
 def test_the_timeout_is_the_protocols_in_link_time_and_never_below_mavsdks() -> None:

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from gcs.errors import GcsError, StoreError, TlogOpenError
-from gcs.store import APPLICATION_ID, SCHEMA_VERSION, PathRecord, Store, VesselRecord
+from gcs.core.records import PathRecord, VesselRecord
+from gcs.store import APPLICATION_ID, SCHEMA_VERSION, Store
 from gcs.tlog import TlogWriter, read_tlog
 
 FRAME = bytes([0xFE, 0, 1, 1, 1, 0, 0x12, 0x34])  # a MAVLink 1 frame with an empty payload

@@ -141,7 +141,7 @@ def test_an_unusable_state_db_stops_start_up_unless_fresh(tmp_path: Path, make, 
 def test_a_corrupt_row_stops_start_up_naming_table_and_row(tmp_path: Path) -> None:
     import numpy as np
 
-    from gcs.store import PathRecord, VesselRecord
+    from gcs.core.records import PathRecord, VesselRecord
 
     db = tmp_path / "gcs.db"
     s = Store(db)
@@ -202,7 +202,7 @@ def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path:
 def test_a_vessel_deleted_from_the_state_db_does_not_get_a_path_id_its_boat_may_hold(tmp_path: Path) -> None:
     import numpy as np
 
-    from gcs.store import PathRecord, VesselRecord
+    from gcs.core.records import PathRecord, VesselRecord
 
     db = tmp_path / "gcs.db"
     s = Store(db)
