@@ -25,7 +25,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from gcs.bus.client import FleetsSeen, GcsPresence, Presence, PresenceSynced, Received, SourceMatching, WatchEvent
+from gcs.bus.client import FleetsSeen, GcsPresence, PresenceSynced, Received, SourceMatching, VesselPresence, WatchEvent
 from gcs.bus.keys import (ALIVE, KINDS, check_fleet, parse_claim_key, parse_gcs_alive_key, parse_survey_key,
                           parse_vessel_key)
 from gcs.bus.mesh import Claim, winners
@@ -44,7 +44,7 @@ GCS_EVENTS_SHOWN = 4
 
 
 @dataclass
-class VesselView:
+class WatchedVessel:
     """What the console knows about one vessel (keyed by vessel id, :mod:`gcs.vessel_id`)."""
 
     vessel: int
@@ -115,7 +115,7 @@ class FleetView:
     def __init__(self, fleet: str = "default", stale_after_s: float = 5.0) -> None:
         self.fleet = check_fleet(fleet)
         self.stale_after_s = float(stale_after_s)
-        self.vessels: dict[int, VesselView] = {}
+        self.vessels: dict[int, WatchedVessel] = {}
         #: Ignored payloads by reason: ``schema:<value>``, ``foreign_key``, ``not_object``,
         #: ``stale`` (older than the one held).
         self.ignored: Counter[str] = Counter()
@@ -133,10 +133,10 @@ class FleetView:
         #: What happened among the GCS processes, newest last (takeovers, a GCS gone).
         self.gcs_events: list[str] = []
 
-    def _vessel(self, vid: int) -> VesselView:
+    def _vessel(self, vid: int) -> WatchedVessel:
         view = self.vessels.get(vid)
         if view is None:
-            view = self.vessels[vid] = VesselView(vid)
+            view = self.vessels[vid] = WatchedVessel(vid)
         return view
 
     def apply(self, key: str, payload: Any, now_s: float, stamp: int | None = None) -> bool:
@@ -289,7 +289,7 @@ class FleetView:
         """How many payloads were ignored for their schema."""
         return sum(n for reason, n in self.ignored.items() if reason.startswith("schema:"))
 
-    def status(self, view: VesselView, now_s: float) -> str:
+    def status(self, view: WatchedVessel, now_s: float) -> str:
         """``alive``, ``lost``, ``stale`` (token held, data old) or ``-`` (not known yet).
 
         ``lost``: the token was withdrawn, or there is none after :meth:`presence_synced`,
@@ -304,7 +304,7 @@ class FleetView:
         return "alive" if view.alive else "-"
 
     @staticmethod
-    def mission(view: VesselView) -> str:
+    def mission(view: WatchedVessel) -> str:
         """``index/total pct%`` of the mission, or ``pct%``, or ``-``.
 
         Read from the state's ``mission`` object (``current_index``, ``total``,
@@ -329,7 +329,7 @@ class FleetView:
             return f"{int(index)}/{int(total)} {pct:3.0f}%"
         return "-" if progress is None else f"{100.0 * progress:.0f}%"
 
-    def row(self, view: VesselView, now_s: float) -> tuple[str, ...]:
+    def row(self, view: WatchedVessel, now_s: float) -> tuple[str, ...]:
         """The table cells of one vessel, formatted, in :data:`_COLUMNS` order."""
         s = view.state
         heading = _num(s, "heading_rad")
@@ -433,7 +433,7 @@ class ConsoleFeed:
             view.apply(event.key, payload, now_s, event.stamp)
             self._record(out, {"key": event.key, "via": event.via, "payload": payload,
                                "recv_wall_s": now_s})
-        elif isinstance(event, Presence):
+        elif isinstance(event, VesselPresence):
             if view.liveliness(event.key, event.alive):
                 self._record(out, {"key": event.key, "via": "liveliness", "alive": event.alive,
                                    "recv_wall_s": now_s})

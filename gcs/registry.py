@@ -53,7 +53,7 @@ RegistryEvent = VesselFound | VesselLost | VesselGone | DuplicateSysid
 
 
 @dataclass
-class VesselRecord:
+class LinkPresence:
     """What the GCS knows of one vessel's presence on the link."""
 
     vid: int
@@ -97,7 +97,7 @@ class Registry:
         self.check_period_s = check_period_s
         self._next_check_s = -float("inf")
         self.duplicate_window_s = duplicate_window_s
-        self.vessels: dict[int, VesselRecord] = {}
+        self.vessels: dict[int, LinkPresence] = {}
         self.duplicates_reported = 0
         self.duplicate_frames = 0  # frames of an id heard from a second live address
         self.restored: dict[int, float] = {}  # restored, their grace (s) not started (no tick yet)
@@ -117,7 +117,7 @@ class Registry:
         reading its state to running) and is *found* by its first frame."""
         if vid not in self.vessels:
             # (seen at 0 s, long ago, until the first tick: a time a status reply can carry)
-            self.vessels[vid] = VesselRecord(vid, 0, "", None, kind, 0.0, 0.0, heard=False, hold_until_s=math.inf)
+            self.vessels[vid] = LinkPresence(vid, 0, "", None, kind, 0.0, 0.0, heard=False, hold_until_s=math.inf)
             self.restored[vid] = grace_s
 
     def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
@@ -126,7 +126,7 @@ class Registry:
         events: list[RegistryEvent] = []
         rec = self.vessels.get(vid)
         if rec is None:
-            rec = VesselRecord(vid, compid, link, addr, kind, now_s, now_s)
+            rec = LinkPresence(vid, compid, link, addr, kind, now_s, now_s)
             self.vessels[vid] = rec
             events.append(VesselFound(vid, again=False))
         elif not rec.heard:

@@ -204,7 +204,7 @@ class Received:
 
 
 @dataclass(frozen=True)
-class Presence:
+class VesselPresence:
     """A vessel's liveliness token ``key`` appeared (``alive``) or went."""
 
     key: str
@@ -245,7 +245,7 @@ class QueryDone:
     """A query finished (its events precede this one)."""
 
 
-WatchEvent = Received | Presence | GcsPresence | PresenceSynced | FleetsSeen | SourceMatching | QueryDone
+WatchEvent = Received | VesselPresence | GcsPresence | PresenceSynced | FleetsSeen | SourceMatching | QueryDone
 
 
 def _stamp(sample: zenoh.Sample) -> int | None:
@@ -299,7 +299,7 @@ class FleetWatch:
             if s.kind == zenoh.SampleKind.PUT else None)
         self.session.liveliness().declare_subscriber(
             every_vessel(self.fleet, ALIVE),
-            lambda s: put(Presence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
+            lambda s: put(VesselPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
         self.session.liveliness().declare_subscriber(  # which GCS owns which network (gcs.bus.mesh)
             gcs_key(self.fleet, "*", "**"),
             lambda s: put(GcsPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
@@ -313,7 +313,7 @@ class FleetWatch:
                 lambda st, kind=kind: put(SourceMatching(kind, st.matching)))
         self.ask(KINDS)
         self._query(self.session.liveliness().get(every_vessel(self.fleet, ALIVE), timeout=self.timeout_s),
-                    lambda r: Presence(str(r.ok.key_expr), True), PresenceSynced)
+                    lambda r: VesselPresence(str(r.ok.key_expr), True), PresenceSynced)
         return self
 
     def ask(self, kinds: Iterable[str]) -> None:

@@ -30,7 +30,7 @@ from dialect.stream import Encoder
 from dialect.wrap import next_id
 
 from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
-from ..registry import VesselRecord
+from ..registry import LinkPresence
 from ..vessel_id import STRIDE
 
 #: A network is replanned at most this often: a plan goes out in the network's next cycle, so
@@ -177,7 +177,7 @@ class Channel:
         self.listen_until_s = None
         return True
 
-    def released(self, records: Mapping[int, VesselRecord], now_s: float, keep_s: float) -> bool:
+    def released(self, records: Mapping[int, LinkPresence], now_s: float, keep_s: float) -> bool:
         """Whether a vessel of the plan has been silent for ``keep_s`` (or forgotten).
 
         Vessels that join are replanned for when they are found; leaving is the only change
@@ -216,7 +216,7 @@ class Channel:
         self.rr += 1
         return [*vessels[start:], *vessels[:start]]
 
-    def destinations(self, records: Mapping[int, VesselRecord]) -> list[tuple[str, object]]:
+    def destinations(self, records: Mapping[int, LinkPresence]) -> list[tuple[str, object]]:
         """The (link, address) of every oceano vessel heard on the channel: where a beacon goes."""
         seen: dict[tuple[str, str], tuple[str, object]] = {}
         for vid in self.members:

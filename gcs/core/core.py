@@ -59,7 +59,7 @@ from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
 from .replan import Replanning
-from .transmit import JoinSettings, Transmitter
+from .transmit import GcsTransmitter, JoinSettings
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
@@ -102,7 +102,7 @@ class GcsCore(Replanning):
         #: from a vessel that signs, an id outside the roster, system 0 or 255.
         self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
                         "not_in_roster": 0, "reserved_sysid": 0}
-        self.transmitter = Transmitter(self.registry, self.keys, config.timing, self.stats)
+        self.transmitter = GcsTransmitter(self.registry, self.keys, config.timing, self.stats)
         #: Reads the files commands name: trusted until a shell serving operators binds it (gcs.service).
         self.files: FileAccess = TRUSTED
         #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> handler(args, now_s).

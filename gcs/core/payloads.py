@@ -24,7 +24,7 @@ from .._display import display_rows
 from ..schemas import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE
 from ..fusion import FusedState
 from ..linkplan import ChannelPlan
-from ..registry import VesselRecord
+from ..registry import LinkPresence
 from .model import Vessel
 
 
@@ -74,7 +74,7 @@ class Payloads:
             "speed_mps": np.round(path.speed_mps, 2).tolist(), "notes": list(path.notes),
         }
 
-    def link(self, v: Vessel, rec: VesselRecord, plan: ChannelPlan | None, counts: dict, now_s: float) -> dict:
+    def link(self, v: Vessel, rec: LinkPresence, plan: ChannelPlan | None, counts: dict, now_s: float) -> dict:
         """The ``oceano.link/1`` payload: the vessel's frames and loss, its slot, its uplink."""
         slot = plan.slot_of(v.sysid) if plan else None
         out = {
@@ -95,7 +95,7 @@ class Payloads:
         return out
 
     @staticmethod
-    def status(v: Vessel, rec: VesselRecord | None, now_s: float) -> dict:
+    def status(v: Vessel, rec: LinkPresence | None, now_s: float) -> dict:
         """A vessel's entry in the ``status`` command's reply."""
         out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind,
                "mode": mode_name(v.mode),

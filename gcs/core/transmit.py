@@ -44,7 +44,7 @@ class JoinSettings:
     every_cycles: int = 3
 
 
-class Transmitter:
+class GcsTransmitter:
     """Builds each cycle's frames for one GCS; its collaborators are given, never reached for."""
 
     def __init__(self, registry: Registry, keys: FleetKeys, timing: UplinkTiming, stats: dict) -> None:
@@ -241,4 +241,4 @@ class Transmitter:
         return None, []
 
 
-__all__ = ["MIN_FRAME_BYTES", "Transmitter"]
+__all__ = ["MIN_FRAME_BYTES", "GcsTransmitter"]

@@ -8,11 +8,11 @@ names below are what the CLI, the tests and the benchmarks use.
 from .analysis import load_paths, load_raw_gnss, load_standard_samples, load_states, load_truth, summarise
 from .plots import plot_demo
 from .config import DemoConfig
-from .run import (BoatProgress, DemoError, Processes, Progress, StopRequest, boat_offset, free_tcp_port,
+from .run import (BoatProgress, DemoError, DemoProgress, Processes, StopRequest, boat_offset, free_tcp_port,
                   free_udp_port, run_demo)
 
 __all__ = [
-    "BoatProgress", "DemoConfig", "DemoError", "Processes", "Progress", "boat_offset", "free_tcp_port", "free_udp_port",
+    "BoatProgress", "DemoConfig", "DemoError", "DemoProgress", "Processes", "boat_offset", "free_tcp_port", "free_udp_port",
     "load_paths", "load_raw_gnss", "load_standard_samples", "load_states", "load_truth",
     "StopRequest", "plot_demo", "run_demo", "summarise",
 ]

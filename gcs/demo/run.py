@@ -22,7 +22,7 @@ X times faster than the wall clock (the radio's baud rate is scaled with them), 
 slots and timeouts keep their meaning in simulated seconds; ``duration_s`` is simulated too:
 the boats are given it (``oceano sim --duration``) and stop on their own clock, which ends the run.
 
-While it runs, :func:`run_demo` hands a :class:`Progress` to its caller every half wall second
+While it runs, :func:`run_demo` hands a :class:`DemoProgress` to its caller every half wall second
 (the CLI draws it); setting the ``stop`` event it is given (the CLI's Ctrl-C or SIGTERM: a
 :class:`StopRequest`, which says which) ends the run as running out of time does: the fleet is
 stopped, then the summary and the plots are written of what ran. A KeyboardInterrupt instead (the
@@ -113,7 +113,7 @@ class BoatProgress:
 
 
 @dataclass(frozen=True)
-class Progress:
+class DemoProgress:
     """How far a demo run has got: the boats' clock, the limit, each boat's mission."""
 
     simulated_s: float  # the boats' time (the latest fused state's), simulated seconds
@@ -247,12 +247,12 @@ def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
 
 
 def _progress(cfg: DemoConfig, latest: dict[int, dict], table: str | None,
-              survey_coverage: float | None = None) -> Progress:
+              survey_coverage: float | None = None) -> DemoProgress:
     boats = tuple(BoatProgress(s, float(p.get("mission", {}).get("progress") or 0.0),
                                bool(p.get("mission", {}).get("finished")))
                   for s, p in sorted(latest.items()))
     sim_s = max((float(p["t_s"]) for p in latest.values()), default=0.0)
-    return Progress(sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table, survey_coverage)
+    return DemoProgress(sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table, survey_coverage)
 
 
 #: Wall seconds past the limit (at the speed-up) the run may take before it ends anyway, should
@@ -261,7 +261,7 @@ _GRACE_WALL_S = 15.0
 
 
 def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
-             on_progress: Callable[[Progress], None] | None = None,
+             on_progress: Callable[[DemoProgress], None] | None = None,
              stop: StopRequest | None = None) -> dict:
     """Run the whole demo; return the summary (also written to ``cfg.summary_path``).
 
@@ -271,7 +271,7 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
     log : callable
         Gets a line for each thing that happens (the end of the run, plots that failed).
     on_progress : callable, optional
-        Gets a :class:`Progress` every half wall second.
+        Gets a :class:`DemoProgress` every half wall second.
     stop : StopRequest, optional
         Set it to end the run early (the summary still comes, ``ended`` = its ``how``).
 

@@ -9,9 +9,9 @@
 mission's end, DO_CHANGE_SPEED, PROTOCOL_VERSION); :mod:`gcs.proxy.params` the parameters.
 """
 
-from .core import Datagram, Fleet, ProxyCore, ProxyStats
+from .core import Datagram, ProxyCore, ProxyFleet, ProxyStats
 from .fleet import CoreFleet
 from .signing import ProxySigning
 from .telemetry import VesselView
 
-__all__ = ["CoreFleet", "Datagram", "Fleet", "ProxyCore", "ProxySigning", "ProxyStats", "VesselView"]
+__all__ = ["CoreFleet", "Datagram", "ProxyCore", "ProxyFleet", "ProxySigning", "ProxyStats", "VesselView"]

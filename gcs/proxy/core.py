@@ -6,7 +6,7 @@ bytes a client sent (:meth:`~ProxyCore.receive`) and the time (:meth:`~ProxyCore
 returns :class:`Datagram` values for the shell to send; it never opens a socket or reads a
 clock. It keeps, per client, its parser, its telemetry rates (:mod:`gcs.proxy.streams`) and an
 encoder per vessel (so each client sees gap-free sequence numbers), and per vessel a
-:class:`Session`: the mission as uploaded (the protocol is the SITL boat's own
+:class:`ClientMission`: the mission as uploaded (the protocol is the SITL boat's own
 :class:`simulator.vehicle.missions.MissionServer`) and where its waypoints fall on the planned
 path.
 
@@ -51,6 +51,7 @@ import numpy as np
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.params import Param
 from dialect.services import ftp_nak
 from dialect.stream import REJECTED_KINDS, BadFrame, Encoder, Frame, FrameParser
 from simulator.vehicle.missions import MISSION_MESSAGES, MissionCleared, MissionItem, MissionServer, MissionStored
@@ -60,7 +61,6 @@ from ..errors import CommandError
 from . import params as prm
 from .commands import Answer, Operate, goto, op_name, satisfied, set_mode, translate
 from .habits import change_speed, ends_in_hold
-from .params import Param
 from .signing import ProxySigning, read_only
 from .streams import ClientStreams
 from .telemetry import VesselView, build
@@ -75,7 +75,7 @@ _GLOBAL = frozenset({mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, ma
                      mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
 
 
-class Fleet(Protocol):
+class ProxyFleet(Protocol):
     """What the proxy needs of the GCS (:class:`gcs.proxy.fleet.CoreFleet`, or a test's fake)."""
 
     def views(self, now_s: float) -> list[VesselView]: ...
@@ -163,7 +163,7 @@ class Pending:
 
 
 @dataclass
-class Session:
+class ClientMission:
     """One vessel's mission as a client uploaded it, and where its waypoints are on the path."""
 
     missions: MissionServer = field(default_factory=MissionServer)
@@ -211,12 +211,12 @@ def _text(sysid_text: str, severity: int = mav.MAV_SEVERITY_WARNING) -> mav.MAVL
 class ProxyCore:
     """See the module docstring. ``fleet`` is the GCS; times are GCS seconds."""
 
-    def __init__(self, fleet: Fleet, ack_timeout_s: float = ACK_TIMEOUT_S, signing: ProxySigning | None = None) -> None:
+    def __init__(self, fleet: ProxyFleet, ack_timeout_s: float = ACK_TIMEOUT_S, signing: ProxySigning | None = None) -> None:
         self.fleet = fleet
         self.signing = signing
         self.ack_timeout_s = ack_timeout_s
         self.clients: dict[Hashable, Client] = {}
-        self.sessions: dict[int, Session] = {}
+        self.sessions: dict[int, ClientMission] = {}
         self.pending: list[Pending] = []
         self.stats = ProxyStats()
         self._views: dict[int, VesselView] = {}  # by endpoint system id, as of the last call
@@ -516,10 +516,10 @@ class ProxyCore:
         return self._to(client, v.sysid, ftp_nak(m.payload, *src))
 
     # ------------------------------------------------------------------ missions
-    def _session(self, vid: int) -> Session:
+    def _session(self, vid: int) -> ClientMission:
         s = self.sessions.get(vid)
         if s is None:
-            s = self.sessions[vid] = Session()
+            s = self.sessions[vid] = ClientMission()
         return s
 
     def _guided_item(self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float) -> list[Datagram]:
@@ -554,7 +554,7 @@ class ProxyCore:
                 out.append(self._to(client, v.sysid, ev.message))
         return out
 
-    def _plan_upload(self, s: Session, v: VesselView, items: tuple[MissionItem, ...], now_s: float) -> str | None:
+    def _plan_upload(self, s: ClientMission, v: VesselView, items: tuple[MissionItem, ...], now_s: float) -> str | None:
         """Give the planner an uploaded mission's waypoints (item 0 is home); the reason if refused."""
         nav = [it for it in items if it.seq >= 1 and it.command == _NAV and it.frame in _GLOBAL]
         if not nav:
@@ -562,7 +562,7 @@ class ProxyCore:
             return None
         return self._assign(s, v, nav, now_s)
 
-    def _assign(self, s: Session, v: VesselView, nav: list[MissionItem], now_s: float) -> str | None:
+    def _assign(self, s: ClientMission, v: VesselView, nav: list[MissionItem], now_s: float) -> str | None:
         """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if refused."""
         wps = np.array([self.fleet.to_local(it.x * 1e-7, it.y * 1e-7) for it in nav])
         request = {"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}
@@ -655,4 +655,4 @@ class ProxyCore:
         return out
 
 
-__all__ = ["Client", "Datagram", "Fleet", "Heard", "ProxyCore", "ProxyStats", "Session"]
+__all__ = ["Client", "ClientMission", "Datagram", "Heard", "ProxyCore", "ProxyFleet", "ProxyStats"]

@@ -14,11 +14,12 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
+from dialect.params import Param
 from planner import to_local
 
 from ..core import GcsCore, Vessel
 from ..vessel_id import split, vessel_id
-from .params import Param, vessel_params
+from .params import vessel_params
 from .telemetry import VesselView
 
 

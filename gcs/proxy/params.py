@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 from dialect._generated import oceano as mav
 from dialect.messages import GCS_SYSTEM_ID
+from dialect.params import Param, param_name
 
 from ..errors import CommandError
 
@@ -53,13 +54,6 @@ SETTABLE = {"OCN_RATE_HZ": "rate_hz", "OCN_CYCLE_S": "cycle_s"}
 G_MPS2 = 9.80665
 MIS_DONE_HOLD = 0  # MIS_DONE_BEHAVE: HOLD at the mission's end (ArduPilot Rover's default)
 _I8, _I16, _I32 = mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_INT32
-
-
-@dataclass(frozen=True)
-class Param:
-    name: str
-    value: float
-    type: int = mav.MAV_PARAM_TYPE_REAL32
 
 
 def vessel_params(sysid: int, speed_mps: float, lateral_accel_mps2: float, rate_hz: float,
@@ -80,11 +74,6 @@ def vessel_params(sysid: int, speed_mps: float, lateral_accel_mps2: float, rate_
             Param("FENCE_ACTION", 0.0, _I8),
             Param("OCN_RATE_HZ", float(rate_hz)),
             Param("OCN_CYCLE_S", float(cycle_s)))
-
-
-def param_name(m) -> str:
-    name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
-    return name.rstrip("\0")
 
 
 def value_message(params: tuple[Param, ...], index: int) -> mav.MAVLink_param_value_message:
@@ -154,5 +143,5 @@ def find(params: tuple[Param, ...], name: str, index: int = -1) -> int | None:
     return None
 
 
-__all__ = ["MIS_DONE_HOLD", "Param", "ParamAnswer", "SETTABLE", "answer", "find", "param_name", "refusal",
+__all__ = ["MIS_DONE_HOLD", "ParamAnswer", "SETTABLE", "answer", "find", "refusal",
            "value_message", "value_of", "vessel_params"]

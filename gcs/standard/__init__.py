@@ -9,8 +9,8 @@ so that importing the core loads neither.
 """
 
 from .errors import StandardError, StandardTimeout
-from .mission import StandardMission, Upload, decimate, mission_items
+from .mission import MissionWindow, StandardMission, decimate, mission_items
 from .samples import SampleBuilder
 
-__all__ = ["SampleBuilder", "StandardError", "StandardMission", "StandardTimeout", "Upload", "decimate",
+__all__ = ["MissionWindow", "SampleBuilder", "StandardError", "StandardMission", "StandardTimeout", "decimate",
            "mission_items"]

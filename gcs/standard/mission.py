@@ -66,7 +66,7 @@ def decimate(xy_m: np.ndarray, every: int = 10, max_turn_rad: float = 0.35) -> n
 
 
 @dataclass(frozen=True)
-class Upload:
+class MissionWindow:
     """One window of mission items: ``waypoints[k]`` is item ``k + 1`` (item 0 is home)."""
 
     first_k: int  # index into the mission's waypoint list of item 1
@@ -116,8 +116,8 @@ class StandardMission(MissionBook):
         lat, lon = to_geodetic(pts[self.keep, 0], pts[self.keep, 1], origin)
         self.lat_deg, self.lon_deg = np.atleast_1d(np.asarray(lat)), np.atleast_1d(np.asarray(lon))
         self.window_items, self.refill_items, self.retry_s = window_items, refill_items, retry_s
-        self.window: Upload | None = None  # on the boat
-        self.uploading: Upload | None = None
+        self.window: MissionWindow | None = None  # on the boat
+        self.uploading: MissionWindow | None = None
         self.current_k = 0  # waypoint (index into keep) the boat is heading to
         self.done = False
         # After a new window, reports of the old one may still arrive; the old one's carry a seq
@@ -126,7 +126,7 @@ class StandardMission(MissionBook):
         # A window whose upload failed for want of an answer (the MISSION_ACK may be the frame
         # that was lost), and the seq the boat headed to in the old window when it began:
         # while the boat holds the old window it never reports a lower one.
-        self._unconfirmed: tuple[Upload, int] | None = None
+        self._unconfirmed: tuple[MissionWindow, int] | None = None
         self._retry_at = -math.inf
         self._upload_started = 0.0
         self.held_first = 0
@@ -176,7 +176,7 @@ class StandardMission(MissionBook):
         return len(self.keep)
 
     # -- uploads
-    def next_upload(self, now_s: float) -> Upload | None:
+    def next_upload(self, now_s: float) -> MissionWindow | None:
         """The window to upload now, if one is due (then :meth:`on_uploaded` must follow)."""
         if self.done or self.uploading is not None or now_s < self._retry_at:
             return None
@@ -189,7 +189,7 @@ class StandardMission(MissionBook):
         first = self.current_k
         end = min(first + self.window_items, len(self.keep))
         sl = slice(first, end)
-        self.uploading = Upload(first, self.lat_deg[sl], self.lon_deg[sl], self.points[self.keep[sl], 2],
+        self.uploading = MissionWindow(first, self.lat_deg[sl], self.lon_deg[sl], self.points[self.keep[sl], 2],
                                 end == len(self.keep))
         self._upload_started = now_s
         self.windows_sent += 1
@@ -211,11 +211,11 @@ class StandardMission(MissionBook):
         self.last_ack_delay_s = now_s - self._upload_started
         self._take(up)
 
-    def _seq_at(self, up: Upload) -> int:
+    def _seq_at(self, up: MissionWindow) -> int:
         """The seq the boat heads to in the window it holds when ``up`` (which starts there) begins."""
         return max(2, up.first_k - self.window.first_k + 1)
 
-    def _take(self, up: Upload) -> None:
+    def _take(self, up: MissionWindow) -> None:
         self._resync_below = 0 if self.window is None else self._seq_at(up)
         self.window = up
         self.windows_acked += 1
@@ -275,7 +275,7 @@ class StandardMission(MissionBook):
         return (self.current_k, self.done) != before
 
 
-def mission_items(up: Upload, home: tuple[float, float]) -> list[tuple]:
+def mission_items(up: MissionWindow, home: tuple[float, float]) -> list[tuple]:
     """MISSION_ITEM_INT fields ``(seq, frame, command, current, autocontinue, p1..p4, x, y, z)`` of a window."""
     items = [(0, MAV_FRAME_GLOBAL_INT, MAV_CMD_NAV_WAYPOINT, 0, 1, 0.0, 0.0, 0.0, math.nan,
               int(round(home[0] * 1e7)), int(round(home[1] * 1e7)), 0.0)]

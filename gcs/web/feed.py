@@ -36,7 +36,7 @@ from typing import Any
 
 import shapely
 
-from gcs.bus.client import GcsPresence, Presence, Received, WatchEvent
+from gcs.bus.client import GcsPresence, Received, VesselPresence, WatchEvent
 from gcs.bus.keys import parse_survey_key, parse_vessel_key
 from gcs.console import ConsoleFeed, FleetView
 from gcs.vessel_id import STRIDE
@@ -119,7 +119,7 @@ class WebFeed:
                     out.append(self.alert("warn" if "no GCS owns" in text else "info",
                                           "GCS: " + text.removeprefix("oceano console: "), now_s))
             out.append((("owners",), self.owners()))
-        elif isinstance(event, Presence):
+        elif isinstance(event, VesselPresence):
             parsed = parse_vessel_key(event.key)
             if parsed is not None and parsed[1] in self.view.vessels:
                 vid = parsed[1]

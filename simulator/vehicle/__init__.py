@@ -11,7 +11,7 @@ parameters, :mod:`~simulator.vehicle.missions` serves the mission protocol and
 """
 
 from dialect.modes import RoverMode
-from simulator.vehicle.commands import Param
+from dialect.params import Param
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.core import VehicleCore
 from simulator.vehicle.helm import VehicleGuidance

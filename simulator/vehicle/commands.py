@@ -16,27 +16,19 @@ ArduPilot Rover's meanings (:meth:`simulator.vehicle.helm.Helm.gcs_failsafe`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.params import Param, param_name
 from dialect.services import STREAM_GROUPS, ftp_nak
 from dialect.stream import Frame
 from planner import GeoOrigin
 from simulator.guidance import PathFollower
 from simulator.vehicle.helm import Helm
 from simulator.vehicle.state import ReportedFrame, Whereabouts
-from simulator.vehicle.telemetry import REQUESTABLE, STANDARD_STREAMS, Telemetry
+from simulator.vehicle.telemetry import REQUESTABLE, STANDARD_STREAMS, TelemetryStreams
 from simulator.vehicle.transmitter import Transmitter
-
-
-@dataclass(frozen=True)
-class Param:
-    """An onboard parameter (ArduPilot names; integers use MAVLink's cast encoding)."""
-
-    name: str
-    value: float
-    type: int = mav.MAV_PARAM_TYPE_REAL32
 
 
 class Parameters:
@@ -87,11 +79,6 @@ class Parameters:
 _POSITION_IGNORED = 0b111
 
 
-def _param_name(m) -> str:
-    name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
-    return name.rstrip("\0")
-
-
 #: The messages :meth:`Commands.handle` takes.
 COMMAND_MESSAGES = frozenset({
     mav.MAVLINK_MSG_ID_COMMAND_LONG, mav.MAVLINK_MSG_ID_COMMAND_INT, mav.MAVLINK_MSG_ID_SET_MODE,
@@ -109,7 +96,7 @@ class Commands:
     helm : Helm
         Arming, modes and the mission.
     params : Parameters
-    telemetry : Telemetry
+    telemetry : TelemetryStreams
         Builds what a command asks for; keeps the stream intervals.
     where : Whereabouts
         The boat's position and home (DO_SET_HOME changes it).
@@ -118,7 +105,7 @@ class Commands:
         Answers go out as acknowledgements.
     """
 
-    def __init__(self, helm: Helm, params: Parameters, telemetry: Telemetry, where: Whereabouts,
+    def __init__(self, helm: Helm, params: Parameters, telemetry: TelemetryStreams, where: Whereabouts,
                  frame: ReportedFrame, tx: Transmitter) -> None:
         self.helm = helm
         self.params = params
@@ -145,13 +132,13 @@ class Commands:
             for name in self.params.order:
                 self.tx.queue(self.params.value_message(name), ack=True)
         elif msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ:
-            name = _param_name(m)
+            name = param_name(m)
             if 0 <= m.param_index < len(self.params.order):
                 name = self.params.order[m.param_index]
             if name in self.params.params:
                 self.tx.queue(self.params.value_message(name), ack=True)
         elif msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
-            name = _param_name(m)
+            name = param_name(m)
             if name in self.params.params:
                 self.params.set(name, float(m.param_value))
                 self.tx.queue(self.params.value_message(name), ack=True)

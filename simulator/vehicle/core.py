@@ -7,7 +7,7 @@ clock, and is handed the boat's sensor readings and navigation estimate by its o
 enough of ArduPilot Rover (FRAME_CLASS boat) for stock ground stations and the oceano dialect
 besides, by composing one part per role, each given its collaborators explicitly: the
 :class:`~simulator.vehicle.transmitter.Transmitter` (queues, slots, airtime), the
-:class:`~simulator.vehicle.telemetry.Telemetry` (what is sent and when), the
+:class:`~simulator.vehicle.telemetry.TelemetryStreams` (what is sent and when), the
 :class:`~simulator.vehicle.helm.Helm` (mode, arming, what the follower follows), the
 :class:`~simulator.vehicle.commands.Commands` (commands and parameters), the
 :class:`~simulator.vehicle.missions.MissionServer` (the mission protocol, sans-IO) and the
@@ -54,13 +54,14 @@ import numpy as np
 
 from dialect._generated import oceano as mav
 from dialect.modes import RoverMode
+from dialect.params import Param
 from dialect.signing import SignatureVerifier, unix_to_ticks
 from dialect.stream import REJECTED_KINDS, Frame, FrameParser
 from planner import GeoOrigin
 from simulator.errors import SimulatorParameterError
 from simulator.guidance import PathFollower
 from simulator.sensors import SensorReading
-from simulator.vehicle.commands import COMMAND_MESSAGES, Commands, Param, Parameters
+from simulator.vehicle.commands import COMMAND_MESSAGES, Commands, Parameters
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.helm import Helm, VehicleGuidance
 from simulator.vehicle.missions import (
@@ -76,7 +77,7 @@ from simulator.vehicle.missions import (
     waypoint_items,
 )
 from simulator.vehicle.state import BoatState, Following, GnssFix, ReportedFrame, Whereabouts
-from simulator.vehicle.telemetry import Telemetry
+from simulator.vehicle.telemetry import TelemetryStreams
 from simulator.vehicle.transmitter import LinkSchedule, Transmitter
 from simulator.vehicle.join import Joining
 from simulator.vehicle.uplink import UPLINK_MESSAGES, OceanoUplink
@@ -204,7 +205,7 @@ class VehicleCore:
                               seed=[sysid, int(boot_s * 1000) & 0xFFFFFFFF],
                               signing_key=keys[0] if self.sign_telemetry else None, signing_clock=signing_clock)
         self.helm = Helm(follower, self.missions, self.tx, self.where, self.frame, cfg, self.statustext)
-        self.telemetry = Telemetry(self.sysid, self.boot_s, cfg, self.frame, self.where, self.schedule, self.tx,
+        self.telemetry = TelemetryStreams(self.sysid, self.boot_s, cfg, self.frame, self.where, self.schedule, self.tx,
                                    self.helm)
         self.parameters = Parameters(self.sysid, follower, self.helm)
         self.commands = Commands(self.helm, self.parameters, self.telemetry, self.where, self.frame, self.tx)

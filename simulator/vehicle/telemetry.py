@@ -5,7 +5,7 @@ numbers), the standard streams and the messages clients request (GLOBAL_POSITION
 SYS_STATUS, MISSION_CURRENT, GPS_RAW_INT, VFR_HUD, AUTOPILOT_VERSION, HOME_POSITION,
 GPS_GLOBAL_ORIGIN), the oceano PATH_ACK progress report and the oceano telemetry frames
 (``OCEANO_TELEMETRY``: samples at the link plan's steps with the status folded in, or the
-older OCEANO_SAMPLE_BATCH with ``downlink="batch"``). :class:`Telemetry` decides when each
+older OCEANO_SAMPLE_BATCH with ``downlink="batch"``). :class:`TelemetryStreams` decides when each
 periodic message is due (heartbeat at 1 Hz, streams at their interval or the link plan's, the
 origin report until the GCS sets one, progress once per cycle under a link plan) and hands it
 to the :class:`~simulator.vehicle.transmitter.Transmitter`, keyed so that a newer value
@@ -99,7 +99,7 @@ def heartbeat_message(mode: RoverMode, armed: bool, failsafe: bool) -> mav.MAVLi
                                          base, int(mode), status, 3)
 
 
-class Telemetry:
+class TelemetryStreams:
     """Builds the boat's messages and queues the periodic ones when due.
 
     Parameters
@@ -377,7 +377,7 @@ class _LiveFrame:
 
     __slots__ = ("_telemetry", "_steps", "_keep", "sent")
 
-    def __init__(self, telemetry: Telemetry, steps: tuple[int, ...]) -> None:
+    def __init__(self, telemetry: TelemetryStreams, steps: tuple[int, ...]) -> None:
         self._telemetry, self._steps = telemetry, steps
         self._keep: int | None = None  # newest samples to carry (None: all waiting)
         self.sent = False
@@ -414,5 +414,5 @@ class _LiveFrame:
         return self._frame(samples).to_mavlink().pack(mav_obj)
 
 
-__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "Telemetry", "heading_cdeg", "heartbeat_message",
+__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "TelemetryStreams", "heading_cdeg", "heartbeat_message",
            "mission_current_message"]

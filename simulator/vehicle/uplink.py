@@ -22,7 +22,7 @@ from planner import GeoOrigin, PlannerError
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.helm import Helm
 from simulator.vehicle.state import Following, ReportedFrame
-from simulator.vehicle.telemetry import Telemetry
+from simulator.vehicle.telemetry import TelemetryStreams
 from simulator.vehicle.transmitter import LinkSchedule, Transmitter
 
 MSG_ORIGIN = mav.MAVLINK_MSG_ID_OCEANO_ORIGIN
@@ -47,13 +47,13 @@ class OceanoUplink:
     frame : ReportedFrame
     schedule : LinkSchedule
         Where a new link plan goes.
-    telemetry : Telemetry
+    telemetry : TelemetryStreams
         Builds PATH_ACK; restarts its streams on a new plan.
     tx : Transmitter
     """
 
     def __init__(self, config: VehicleConfig, helm: Helm, frame: ReportedFrame, schedule: LinkSchedule,
-                 telemetry: Telemetry, tx: Transmitter) -> None:
+                 telemetry: TelemetryStreams, tx: Transmitter) -> None:
         self.config = config
         self.helm = helm
         self.frame = frame

@@ -6,7 +6,7 @@ import json
 
 from shapely.geometry import Polygon
 
-from gcs.bus.client import Presence, PresenceSynced, Received
+from gcs.bus.client import PresenceSynced, Received, VesselPresence
 from gcs.web.feed import WebFeed
 
 FENCE = Polygon([(-100, -100), (100, -100), (100, 100), (-100, 100)])
@@ -50,9 +50,9 @@ def test_leaving_the_geofence_alerts_once_and_coming_back_says_so() -> None:
 def test_a_withdrawn_token_is_a_lost_vessel_alert_and_in_the_snapshot() -> None:
     feed = WebFeed("f")
     feed.handle(_state(2, 1.0, 0.0), 0.0)
-    feed.handle(Presence("oceano/f/vessel/2/alive", True), 0.0)
+    feed.handle(VesselPresence("oceano/f/vessel/2/alive", True), 0.0)
     feed.handle(PresenceSynced(), 0.0)
-    out, _ = feed.handle(Presence("oceano/f/vessel/2/alive", False), 1_800_000_000.0)
+    out, _ = feed.handle(VesselPresence("oceano/f/vessel/2/alive", False), 1_800_000_000.0)
     assert [m["t"] for _, m in out] == ["alive"]  # the table says lost at once; the alert waits
     assert feed.tick(1_800_000_001.0) == []
     (alert,) = [m for _, m in feed.tick(1_800_000_002.0)]
@@ -83,7 +83,7 @@ def _link(vid: int, lost: bool, stamp: int) -> Received:
 def test_a_lost_link_alerts_once_whatever_says_it_first() -> None:
     feed = WebFeed("f", lost_alert_after_s=0.0)
     assert sum(m["t"] == "alert" for _, m in feed.handle(_link(4, True, 1), 0.0)[0]) == 1
-    assert sum(m["t"] == "alert" for _, m in feed.handle(Presence("oceano/f/vessel/4/alive", False), 0.0)[0]) == 0
+    assert sum(m["t"] == "alert" for _, m in feed.handle(VesselPresence("oceano/f/vessel/4/alive", False), 0.0)[0]) == 0
 
 
 def test_a_vessel_lost_and_found_within_the_hold_raises_no_alert() -> None:
