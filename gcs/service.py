@@ -6,7 +6,7 @@ logged: a tlog holds frames); the core's actions are carried out here (frames to
 payloads to Zenoh, liveliness tokens, log lines). Operator commands arrive on a Zenoh thread
 and are handed to the event loop, so the core is only ever touched from one thread.
 
-A link of kind ``standard`` is a MAVSDK instance (:class:`gcs.standard.StandardLink`) that
+A link of kind ``standard`` is a MAVSDK instance (:class:`gcs.standard.mavsdk.StandardLink`) that
 listens on the link's URL and drives the stock autopilots it finds, as tasks in this loop:
 their samples go to :meth:`GcsCore.ingest_samples`, the core's :class:`~gcs.core.Drive`
 actions to their command queues. MAVSDK owns that socket, so the tlog holds no frames of

@@ -23,6 +23,7 @@ from planner import GeoOrigin
 
 from .errors import UplinkError
 
+
 @dataclass(frozen=True)
 class UplinkTiming:
     """Timeouts and retries (MAVLink mission protocol defaults, scaled to the link)."""

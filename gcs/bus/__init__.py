@@ -12,10 +12,24 @@ replies), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in ``__
 public face: ``from gcs.bus import FleetBus``.
 """
 
-from .acl import ACL_MESSAGES, GCS_USER, access_control, check_private, read_credentials, read_users_file
+from .acl import (
+    ACL_MESSAGES,
+    GCS_USER,
+    access_control,
+    check_private,
+    read_credentials,
+    read_users_file,
+)
 from .client import FleetWatch, asyncio_handler, send_command
-from .config import (ENDPOINT_FORM, ENDPOINT_PROTOCOLS, MODES, BusConfig, check_endpoint, parse_cfg_override,
-                     zenoh_reason)
+from .config import (
+    ENDPOINT_FORM,
+    ENDPOINT_PROTOCOLS,
+    MODES,
+    BusConfig,
+    check_endpoint,
+    parse_cfg_override,
+    zenoh_reason,
+)
 from .errors import (
     BusClosedError,
     BusConfigError,
@@ -54,7 +68,8 @@ __all__ = [
     "ACL_MESSAGES", "ALIVE", "ENDPOINT_FORM", "ENDPOINT_PROTOCOLS", "EVERY_FLEET_ALIVE", "FLEET_NAME_RULE",
     "GCS_USER", "KEY_ROOT", "KINDS", "MAX_COMMAND_BYTES", "MAX_COMMAND_DEPTH", "MODES",
     "BusClosedError", "BusConfig", "BusConfigError", "BusError", "BusKeyError", "BusOpenError",
-    "BusPayloadError", "BusStats", "GateStats", "LoginGate", "LoginThrottle", "check_private", "CommandHandler", "CommandPayloadError", "CommandRefused",
+    "BusPayloadError", "BusStats", "GateStats", "LoginGate", "LoginThrottle", "check_private", "CommandHandler",
+    "CommandPayloadError", "CommandRefused",
     "CommandReplyError", "CommandTimeout", "FleetBus", "FleetWatch", "NetworkClaimed", "NotOwner",
     "access_control", "asyncio_handler", "check_endpoint", "check_fleet", "check_vessel", "command_key",
     "encode_payload", "every_vessel", "fleet_prefix", "is_fleet_name", "json_depth", "parse_cfg_override",

@@ -4,9 +4,10 @@ A vessel's durable record is its kind, its next path id, its latest state payloa
 mission (the path, what the vessel holds of it and how far it has got, plus the path's
 payload). The mission's part is written by :func:`gcs.core.mission.path_record` and read back by
 the mission itself (:class:`gcs.core.mission.MissionUplink`'s ``from_record``), so a restart
-resumes an oceano boat's windows and a stock boat's standard missions alike, where each had got to. These functions change only the
-vessels they are given; the core (:meth:`gcs.core.GcsCore.snapshot` and ``restore``) chooses
-which and keeps the fleet's path-id counter.
+resumes an oceano boat's windows and a stock boat's standard missions alike, where each had got
+to. These functions change only the vessels they are given; the core
+(:meth:`gcs.core.GcsCore.snapshot` and ``restore``) chooses which and keeps the fleet's path-id
+counter.
 
 A network's durable record (:class:`gcs.core.records.ChannelRecord`) is its link plan and the plan
 id each of its vessels acknowledged, with the origin they hold: a restarted GCS runs the same plan

@@ -21,10 +21,10 @@ from dialect.modes import mode_name
 from planner import GeoOrigin
 
 from .._display import display_rows
-from ..schemas import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE
 from ..fusion import FusedState
 from ..linkplan import ChannelPlan
 from ..registry import LinkPresence
+from ..schemas import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE
 from .model import Vessel
 
 

@@ -12,7 +12,7 @@ from .run import (BoatProgress, DemoError, DemoProgress, Processes, StopRequest,
                   free_udp_port, run_demo)
 
 __all__ = [
-    "BoatProgress", "DemoConfig", "DemoError", "DemoProgress", "Processes", "boat_offset", "free_tcp_port", "free_udp_port",
-    "load_paths", "load_raw_gnss", "load_standard_samples", "load_states", "load_truth",
+    "BoatProgress", "DemoConfig", "DemoError", "DemoProgress", "Processes", "boat_offset", "free_tcp_port",
+    "free_udp_port", "load_paths", "load_raw_gnss", "load_standard_samples", "load_states", "load_truth",
     "StopRequest", "plot_demo", "run_demo", "summarise",
 ]

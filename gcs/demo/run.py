@@ -43,8 +43,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.schemas import SCHEMA_STATE
 from gcs.errors import DemoError
+from gcs.schemas import SCHEMA_STATE
 from planner import bundled_mission_path
 
 from .analysis import summarise

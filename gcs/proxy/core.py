@@ -211,7 +211,8 @@ def _text(sysid_text: str, severity: int = mav.MAV_SEVERITY_WARNING) -> mav.MAVL
 class ProxyCore:
     """See the module docstring. ``fleet`` is the GCS; times are GCS seconds."""
 
-    def __init__(self, fleet: ProxyFleet, ack_timeout_s: float = ACK_TIMEOUT_S, signing: ProxySigning | None = None) -> None:
+    def __init__(self, fleet: ProxyFleet, ack_timeout_s: float = ACK_TIMEOUT_S,
+                 signing: ProxySigning | None = None) -> None:
         self.fleet = fleet
         self.signing = signing
         self.ack_timeout_s = ack_timeout_s

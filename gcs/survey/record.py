@@ -25,8 +25,8 @@ from shapely.geometry import MultiPolygon, Polygon
 from planner import VehicleLimits
 from planner.survey_area import SurveyLines
 
-from ..schemas import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
 from ..errors import SurveyError
+from ..schemas import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
 from .book import LINE_STATES, MAX_TRACK_POINTS, SurveyBook
 
 RECORD_SCHEMA = "oceano.survey-state/1"

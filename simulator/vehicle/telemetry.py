@@ -414,5 +414,5 @@ class _LiveFrame:
         return self._frame(samples).to_mavlink().pack(mav_obj)
 
 
-__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "TelemetryStreams", "heading_cdeg", "heartbeat_message",
-           "mission_current_message"]
+__all__ = ["ARDUPILOT_INTERVALS_S", "REQUESTABLE", "STANDARD_STREAMS", "TelemetryStreams", "heading_cdeg",
+           "heartbeat_message", "mission_current_message"]

@@ -23,7 +23,6 @@ import zenoh
 from gcs.bus import (
     MAX_COMMAND_BYTES,
     MAX_COMMAND_DEPTH,
-    SCHEMAS,
     BusClosedError,
     BusConfig,
     BusConfigError,
@@ -45,6 +44,7 @@ from gcs.bus import (
     zenoh_reason,
 )
 from gcs.errors import GcsError
+from gcs.schemas import SCHEMAS
 
 WAIT_S = 10.0  # upper bound for anything that should take milliseconds
 

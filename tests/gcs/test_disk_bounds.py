@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.lograte import RateLimitedLog
 from gcs.core.records import PathRecord, VesselRecord
+from gcs.lograte import RateLimitedLog
 from gcs.store import WAL_MAX_BYTES, Store
 from gcs.tlog import TlogWriter
 

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.errors import GcsError, StoreError, TlogOpenError
 from gcs.core.records import PathRecord, VesselRecord
+from gcs.errors import GcsError, StoreError, TlogOpenError
 from gcs.store import APPLICATION_ID, SCHEMA_VERSION, Store
 from gcs.tlog import TlogWriter, read_tlog
 
