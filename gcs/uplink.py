@@ -74,11 +74,21 @@ class PathProgress:
 class StoredPath(Protocol):
     """What a mission resumes from: a stored path and its progress (:class:`gcs.core.records.PathRecord`)."""
 
-    path_id: int
-    points: np.ndarray  # (M, 3): x m, y m (local ENU), speed m/s
-    held_first: int
-    held_end: int
-    current_index: int
+    @property
+    def path_id(self) -> int: ...
+
+    @property
+    def points(self) -> np.ndarray:
+        """(M, 3): x m, y m (local ENU), speed m/s."""
+
+    @property
+    def held_first(self) -> int: ...
+
+    @property
+    def held_end(self) -> int: ...
+
+    @property
+    def current_index(self) -> int: ...
 
 
 class MissionBook:
