@@ -93,7 +93,7 @@ def ticks_to_unix(ticks: int) -> float:
     return ticks / TICKS_PER_S + SIGNING_EPOCH_UNIX_S
 
 
-def _check_key(key: bytes, what: str = "key") -> bytes:
+def _check_key(key: bytes | bytearray, what: str = "key") -> bytes:
     if not isinstance(key, (bytes, bytearray)) or len(key) != KEY_LEN:
         n = len(key) if isinstance(key, (bytes, bytearray)) else type(key).__name__
         raise SigningKeyError(f"{what}: {n} bytes, need {KEY_LEN}")
@@ -107,10 +107,10 @@ def fingerprint(key: bytes) -> str:
     fleet's keys apart and reveal nothing usable about the key.
     """
     digest = hashlib.sha256(b"oceano-key-id\0" + _check_key(key)).hexdigest()[:16]
-    return ":".join(digest[i:i + 4] for i in range(0, 16, 4))
+    return ":".join(digest[i : i + 4] for i in range(0, 16, 4))
 
 
-def create_key_file(path: str | os.PathLike, *, force: bool = False) -> bytes:
+def create_key_file(path: str | os.PathLike[str], *, force: bool = False) -> bytes:
     """Write a new random key to ``path`` (mode 0600) and return it.
 
     Raises
@@ -144,7 +144,7 @@ def create_key_file(path: str | os.PathLike, *, force: bool = False) -> bytes:
     return key
 
 
-def load_key(path: str | os.PathLike, *, check_mode: bool = True) -> bytes:
+def load_key(path: str | os.PathLike[str], *, check_mode: bool = True) -> bytes:
     """Read a key file (one line of 64 hex characters).
 
     Raises
@@ -160,28 +160,34 @@ def load_key(path: str | os.PathLike, *, check_mode: bool = True) -> bytes:
     except (OSError, UnicodeDecodeError) as exc:
         raise SigningKeyError(f"{p}: cannot read the key file ({exc})") from None
     if check_mode and os.name == "posix" and st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise SigningKeyError(f"{p}: mode {stat.S_IMODE(st.st_mode):04o}, a key file must be 0600 "
-                              f"(chmod 600 {p.name})")
+        raise SigningKeyError(
+            f"{p}: mode {stat.S_IMODE(st.st_mode):04o}, a key file must be 0600 "
+            f"(chmod 600 {p.name})"
+        )
     hexkey = text.strip()
     if len(hexkey) != 2 * KEY_LEN:
-        raise SigningKeyError(f"{p}: {len(hexkey)} characters, need {2 * KEY_LEN} hex characters on one line")
+        raise SigningKeyError(
+            f"{p}: {len(hexkey)} characters, need {2 * KEY_LEN} hex characters on one line"
+        )
     try:
         return bytes.fromhex(hexkey)
     except ValueError:
-        raise SigningKeyError(f"{p}: not hexadecimal; need {2 * KEY_LEN} hex characters on one line") from None
+        raise SigningKeyError(
+            f"{p}: not hexadecimal; need {2 * KEY_LEN} hex characters on one line"
+        ) from None
 
 
 #: What ``oceano keys rotate FILE`` names the key it replaces: ``FILE`` + this.
 PREVIOUS_SUFFIX = ".prev"
 
 
-def previous_path(path: str | os.PathLike) -> Path:
+def previous_path(path: str | os.PathLike[str]) -> Path:
     """Where the key that ``path``'s key replaced waits until retired: ``path`` + ``.prev``."""
     p = Path(path)
     return p.with_name(p.name + PREVIOUS_SUFFIX)
 
 
-def rotate_key_file(path: str | os.PathLike) -> tuple[bytes, bytes]:
+def rotate_key_file(path: str | os.PathLike[str]) -> tuple[bytes, bytes]:
     """Replace ``path``'s key by a new random one, keeping the old as ``path.prev`` (both 0600).
 
     ``path`` never goes missing: the old key is hard-linked as ``path.prev`` (same file, same
@@ -196,7 +202,9 @@ def rotate_key_file(path: str | os.PathLike) -> tuple[bytes, bytes]:
     p, prev = Path(path), previous_path(path)
     old = load_key(p)
     if prev.exists():
-        raise SigningKeyError(f"{p}: {prev.name} exists: retire the previous key first (oceano keys retire)")
+        raise SigningKeyError(
+            f"{p}: {prev.name} exists: retire the previous key first (oceano keys retire)"
+        )
     tmp = p.with_name(f".{p.name}.{secrets.token_hex(4)}.tmp")
     new = create_key_file(tmp)
     try:
@@ -210,7 +218,7 @@ def rotate_key_file(path: str | os.PathLike) -> tuple[bytes, bytes]:
     return new, old
 
 
-def retire_key_file(path: str | os.PathLike) -> bytes | None:
+def retire_key_file(path: str | os.PathLike[str]) -> bytes | None:
     """Drop ``path.prev``, the key a rotation kept for the overlap; returns it (None: none was)."""
     prev = previous_path(path)
     if not prev.exists():
@@ -220,8 +228,8 @@ def retire_key_file(path: str | os.PathLike) -> bytes | None:
     return old
 
 
-def load_key_pair(path: str | os.PathLike) -> tuple[bytes, bytes | None]:
-    """``path``'s key and the previous one of a rotation not yet retired (None: no ``path.prev``)."""
+def load_key_pair(path: str | os.PathLike[str]) -> tuple[bytes, bytes | None]:
+    """``path``'s key and the previous one of a rotation not yet retired (None: no path.prev)."""
     prev = previous_path(path)
     return load_key(path), (load_key(prev) if prev.exists() else None)
 
@@ -240,7 +248,7 @@ def compute_signature(key: bytes, raw_without_sig: bytes) -> bytes:
 KeySpec = bytes | Iterable[bytes] | Mapping[int | None, "bytes | Iterable[bytes]"]
 
 
-def _key_list(spec) -> tuple[bytes, ...]:
+def _key_list(spec: bytes | Iterable[bytes]) -> tuple[bytes, ...]:
     if isinstance(spec, (bytes, bytearray)):
         return (_check_key(spec),)
     return tuple(_check_key(k) for k in spec)
@@ -274,10 +282,17 @@ class SignatureVerifier:
         key takes the fleet key for the GCS's beacon only).
     """
 
-    def __init__(self, keys: KeySpec, *, accept_unsigned: bool = False, replay_window_s: float = 60.0,
-                 allow_unsigned_msgids: Iterable[int] = (), clock: Callable[[], float] | None = None,
-                 max_lead_s: float | None = None,
-                 msgid_keys: Mapping[int, "bytes | Iterable[bytes]"] | None = None) -> None:
+    def __init__(
+        self,
+        keys: KeySpec,
+        *,
+        accept_unsigned: bool = False,
+        replay_window_s: float = 60.0,
+        allow_unsigned_msgids: Iterable[int] = (),
+        clock: Callable[[], float] | None = None,
+        max_lead_s: float | None = None,
+        msgid_keys: Mapping[int, bytes | Iterable[bytes]] | None = None,
+    ) -> None:
         self.rekey(keys, msgid_keys)
         if not replay_window_s >= 0:
             raise ValueError(f"replay_window_s = {replay_window_s!r}: must be >= 0")
@@ -287,16 +302,23 @@ class SignatureVerifier:
         if max_lead_s is not None and not max_lead_s >= 0:
             raise ValueError(f"max_lead_s = {max_lead_s!r}: must be >= 0")
         self.clock = clock
-        self.lead_ticks = None if max_lead_s is None or clock is None else int(max_lead_s * TICKS_PER_S)
+        self.lead_ticks = (
+            None if max_lead_s is None or clock is None else int(max_lead_s * TICKS_PER_S)
+        )
         self.newest = 0  # newest timestamp accepted (ticks)
-        self.streams: dict[tuple[int, int, int], int] = {}  # (link_id, sysid, compid) → last timestamp
+        self.streams: dict[
+            tuple[int, int, int], int
+        ] = {}  # (link_id, sysid, compid) → last timestamp
         #: Per stream, the (timestamp, signature) of each frame accepted ahead of the clock that the
-        #: stream's timestamp has not passed: the same frame again is a replay, but a frame dated the same
-        #: tick by another sender is not (a key holder cannot claim the genuine sender's next ticks).
+        #: stream's timestamp has not passed: the same frame again is a replay, but a frame dated
+        #: the same tick by another sender is not (a key holder cannot claim the genuine sender's
+        #: next ticks).
         self._ahead: dict[tuple[int, int, int], set[tuple[int, bytes]]] = {}
         self.counts = {v.value: 0 for v in Verdict}
 
-    def rekey(self, keys: KeySpec, msgid_keys: Mapping[int, "bytes | Iterable[bytes]"] | None = None) -> None:
+    def rekey(
+        self, keys: KeySpec, msgid_keys: Mapping[int, bytes | Iterable[bytes]] | None = None
+    ) -> None:
         """Use ``keys`` (and ``msgid_keys``) from now on, as the constructor takes them.
 
         The streams' timestamps are kept, so a frame refused as a replay before is refused after;
@@ -320,7 +342,9 @@ class SignatureVerifier:
         #: Frames accepted (``SIGNED``) per key held, e.g. to tell when a peer signs with a new key.
         self.accepted_by_key: dict[bytes, int] = {k: old.get(k, 0) for k in held}
         #: The key that verified each source system's latest accepted frame (at most 256 entries).
-        self.key_of: dict[int, bytes] = {s: k for s, k in getattr(self, "key_of", {}).items() if k in held}
+        self.key_of: dict[int, bytes] = {
+            s: k for s, k in getattr(self, "key_of", {}).items() if k in held
+        }
 
     def forget(self, sysid: int | None = None) -> None:
         """Forget the streams of ``sysid`` (None: all), so their next frame starts a new stream.
@@ -352,12 +376,18 @@ class SignatureVerifier:
             return Verdict.UNSIGNED
         link_id, timestamp = signature_fields(raw)
         sig, body = raw[-6:], raw[:-6]
-        key = next((k for k in self.keys_for(sysid, msgid) if hmac.compare_digest(compute_signature(k, body), sig)),
-                   None)
+        key = next(
+            (
+                k
+                for k in self.keys_for(sysid, msgid)
+                if hmac.compare_digest(compute_signature(k, body), sig)
+            ),
+            None,
+        )
         if key is None:
             return Verdict.BAD_SIGNATURE
         now = unix_to_ticks(self.clock()) if self.clock is not None else None
-        if self.lead_ticks is not None and timestamp > now + self.lead_ticks:
+        if self.lead_ticks is not None and now is not None and timestamp > now + self.lead_ticks:
             return Verdict.FUTURE
         stream = (link_id, sysid, compid)
         last = self.streams.get(stream)
@@ -388,6 +418,23 @@ class SignatureVerifier:
         self.key_of[sysid] = key
         return Verdict.SIGNED
 
-__all__ = ["KEY_LEN", "MAX_AHEAD_FRAMES", "PREVIOUS_SUFFIX", "SigningKeyError", "SignatureVerifier", "Verdict",
-           "compute_signature", "create_key_file", "fingerprint", "load_key", "load_key_pair", "previous_path",
-           "retire_key_file", "rotate_key_file", "signature_fields", "ticks_to_unix", "unix_to_ticks"]
+
+__all__ = [
+    "KEY_LEN",
+    "MAX_AHEAD_FRAMES",
+    "PREVIOUS_SUFFIX",
+    "SignatureVerifier",
+    "SigningKeyError",
+    "Verdict",
+    "compute_signature",
+    "create_key_file",
+    "fingerprint",
+    "load_key",
+    "load_key_pair",
+    "previous_path",
+    "retire_key_file",
+    "rotate_key_file",
+    "signature_fields",
+    "ticks_to_unix",
+    "unix_to_ticks",
+]

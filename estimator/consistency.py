@@ -12,10 +12,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import chi2
 
-from estimator.kalman import wrap_angle
+from dialect.angles import wrap_angle
 
 
-def nees(x_true: np.ndarray, x_est: np.ndarray, P: np.ndarray, angular: tuple[int, ...] = (6,)) -> np.ndarray:
+def nees(
+    x_true: np.ndarray, x_est: np.ndarray, P: np.ndarray, angular: tuple[int, ...] = (6,)
+) -> np.ndarray:
     """Normalised estimation error squared.
 
     Parameters
@@ -34,10 +36,13 @@ def nees(x_true: np.ndarray, x_est: np.ndarray, P: np.ndarray, angular: tuple[in
         idx = list(angular)
         e[..., idx] = wrap_angle(e[..., idx])
     sol = np.linalg.solve(P, e[..., None])[..., 0]
-    return np.einsum("...i,...i->...", e, sol)
+    nis: np.ndarray = np.einsum("...i,...i->...", e, sol)
+    return nis
 
 
-def nis(y: np.ndarray, S: np.ndarray, mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def nis(
+    y: np.ndarray, S: np.ndarray, mask: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Normalised innovation squared over the valid components.
 
     Parameters
