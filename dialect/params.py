@@ -3,7 +3,7 @@
 A :class:`Param` is what a PARAM_VALUE says of one parameter (an ArduPilot name of at most 16
 characters, a float value, a ``MAV_PARAM_TYPE``; integers use MAVLink's cast encoding: the integer
 value carried as a float). :func:`param_name` reads the name a PARAM_REQUEST_READ or PARAM_SET
-names (``param_id``: 16 bytes, NUL-padded when shorter). The SITL boat's table
+names (its ``param_id``: 16 bytes, NUL-padded when shorter). The SITL boat's table
 (:mod:`simulator.vehicle.commands`) and the GCS proxy's (:mod:`gcs.proxy.params`) are both made of
 these.
 """
@@ -24,9 +24,9 @@ class Param:
     type: int = mav.MAV_PARAM_TYPE_REAL32
 
 
-def param_name(m) -> str:
-    """The parameter name message ``m`` carries in ``param_id`` (its NUL padding removed)."""
-    name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
+def param_name(param_id: str | bytes) -> str:
+    """The parameter name a message's ``param_id`` field carries (its NUL padding removed)."""
+    name = param_id if isinstance(param_id, str) else param_id.decode("ascii", "replace")
     return name.rstrip("\0")
 
 

@@ -112,7 +112,7 @@ def answer(params: tuple[Param, ...], m, msgid: int, src: tuple[int, int],
     table, or raises :class:`gcs.errors.CommandError` (the value refused)."""
     if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
         return ParamAnswer(tuple(value_message(params, i) for i in range(len(params))))
-    name = param_name(m)
+    name = param_name(m.param_id)
     index = m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1
     i = find(params, name, index)
     if i is None:

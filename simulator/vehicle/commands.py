@@ -132,13 +132,13 @@ class Commands:
             for name in self.params.order:
                 self.tx.queue(self.params.value_message(name), ack=True)
         elif msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ:
-            name = param_name(m)
+            name = param_name(m.param_id)
             if 0 <= m.param_index < len(self.params.order):
                 name = self.params.order[m.param_index]
             if name in self.params.params:
                 self.tx.queue(self.params.value_message(name), ack=True)
         elif msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
-            name = param_name(m)
+            name = param_name(m.param_id)
             if name in self.params.params:
                 self.params.set(name, float(m.param_value))
                 self.tx.queue(self.params.value_message(name), ack=True)
