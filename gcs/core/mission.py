@@ -28,8 +28,11 @@ UPLINK_COUNTERS = ("windows_sent", "windows_acked", "retries", "failures", "last
 
 
 @runtime_checkable
-class MissionUplink(Protocol):
-    """A planned path on its way to one vessel, and how far the vessel has got along it."""
+class MissionUplink(StoredPath, Protocol):
+    """A planned path on its way to one vessel, and how far the vessel has got along it.
+
+    Its ``path_id``, ``points``, ``held_first``, ``held_end`` and ``current_index`` are what a
+    restart resumes it from (:class:`gcs.uplink.StoredPath`, :func:`path_record`)."""
 
     sysid: int
     path_id: int
@@ -39,12 +42,6 @@ class MissionUplink(Protocol):
 
     @property
     def total(self) -> int: ...
-
-    @property
-    def current_index(self) -> int: ...
-
-    @property
-    def held_end(self) -> int: ...
 
     @property
     def finished(self) -> bool: ...

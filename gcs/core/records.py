@@ -11,6 +11,7 @@ each of its boats acknowledged.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,7 @@ class PathRecord:
     held_first: int
     held_end: int
     current_index: int
-    payload: dict  # the path's ``oceano.path/1`` payload
+    payload: dict[str, Any]  # the path's ``oceano.path/1`` payload
 
 
 @dataclass(frozen=True)
@@ -49,5 +50,5 @@ class VesselRecord:
     vid: int  # vessel id (gcs.vessel_id)
     kind: str
     next_path_id: int
-    estimate: dict | None  # its latest ``oceano.state/1`` payload
+    estimate: dict[str, Any] | None  # its latest ``oceano.state/1`` payload
     path: PathRecord | None
