@@ -38,17 +38,17 @@ from pathlib import Path
 # This file's directory would hide nothing here, but run as a script the repo root is needed.
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import socket  # noqa: E402
-import subprocess  # noqa: E402
-import tempfile  # noqa: E402
+import socket
+import subprocess
+import tempfile
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from dialect._generated import oceano as mav  # noqa: E402
-from dialect.messages import Valid, VesselSample  # noqa: E402
-from dialect.signing import KEY_LEN, SignatureVerifier, create_key_file  # noqa: E402
-from dialect.stream import _MAX_LEN, Encoder, FrameParser  # noqa: E402
-from gcs.demo import free_udp_port  # noqa: E402
+import dialect as mav
+from dialect.messages import Valid, VesselSample
+from dialect.signing import KEY_LEN, SignatureVerifier, create_key_file
+from dialect.stream import MAX_PAYLOAD_LEN, Encoder, FrameParser
+from gcs.demo import free_udp_port
 
 DATAGRAM = 65_507
 RATE_HZ = 5.0
@@ -70,13 +70,17 @@ def track(t_s: float, boat: int) -> tuple[float, float]:
 def shapes(n: int = DATAGRAM, seed: int = 0) -> dict[str, bytes]:
     """The worst-case datagrams of ``n`` bytes, by name."""
     rng = np.random.default_rng(seed)
-    msgid = max(_MAX_LEN, key=_MAX_LEN.get)  # the longest message: the most bytes per CRC
-    header = bytes([0xFD, _MAX_LEN[msgid], 0, 0, 0, 1, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16])
+    msgid = max(
+        MAX_PAYLOAD_LEN, key=MAX_PAYLOAD_LEN.get
+    )  # the longest message: the most bytes per CRC
+    header = bytes(
+        [0xFD, MAX_PAYLOAD_LEN[msgid], 0, 0, 0, 1, 1, msgid & 0xFF, msgid >> 8 & 0xFF, msgid >> 16]
+    )
     enc = Encoder(1, 1)
     frame = enc.encode(VesselSample(1000, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL))
     return {
         "random bytes": rng.integers(0, 256, n, dtype=np.uint8).tobytes(),
-        "all 0xFD": b"\xFD" * n,
+        "all 0xFD": b"\xfd" * n,
         "0xFD + max-length header": (header * (n // len(header) + 1))[:n],
         "valid frames back to back": frame * (n // len(frame)),
         SIGNED_SHAPE: wrong_key_datagram(range(1, 6)),
@@ -91,9 +95,14 @@ def wrong_key_datagram(sysids, t_s: float = 0.0, key: bytes = WRONG_KEY) -> byte
     and timestamped now: each passes every check but the signature."""
     sysids = list(sysids)
     encs = [Encoder(s, 1, signing_key=key) for s in sysids]
-    return b"".join(encs[i % len(encs)].encode(VesselSample(int((t_s + EPOCH_S) * 1000) + i, 1.0, 2.0, 0.4, 0.0,
-                                                             0.0, 0.0, 0.0, 0.0, Valid.ALL))
-                    for i in range(WRONG_KEY_FRAMES))
+    return b"".join(
+        encs[i % len(encs)].encode(
+            VesselSample(
+                int((t_s + EPOCH_S) * 1000) + i, 1.0, 2.0, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL
+            )
+        )
+        for i in range(WRONG_KEY_FRAMES)
+    )
 
 
 def _best_us(fn, data: bytes, repeat: int) -> float:
@@ -113,9 +122,16 @@ def parse_section(repeat: int = 5) -> list[dict]:
         p = FrameParser(datagram=True, verifier=verifier(name))
         return p, len(p.feed(data))
 
-    def unbounded(name: str, data: bytes) -> FrameParser:  # the parser without its per-datagram bounds
-        p = FrameParser(datagram=True, verifier=verifier(name), max_rejects=sys.maxsize, max_frames=sys.maxsize,
-                        max_refused=sys.maxsize)
+    def unbounded(
+        name: str, data: bytes
+    ) -> FrameParser:  # the parser without its per-datagram bounds
+        p = FrameParser(
+            datagram=True,
+            verifier=verifier(name),
+            max_rejects=sys.maxsize,
+            max_frames=sys.maxsize,
+            max_refused=sys.maxsize,
+        )
         p.feed(data)
         return p
 
@@ -131,24 +147,42 @@ def parse_section(repeat: int = 5) -> list[dict]:
         p, events = ours(name, data)
         v = p.verifier
         peer_frames = sum(m.get_type() != "BAD_DATA" for m in pymavlink(name, data))
-        rows.append({"shape": name, "bytes": len(data), "events": events, "frames": p.stats.frames,
-                     "checks": sum(v.counts.values()) if v is not None else 0,
-                     "unbounded_checks": sum(unbounded(name, data).verifier.counts.values()) if v is not None else 0,
-                     "ours_us": _best_us(lambda d: ours(name, d), data, repeat),
-                     "unbounded_us": _best_us(lambda d: unbounded(name, d), data, 1),
-                     "pymavlink_us": _best_us(lambda d: pymavlink(name, d), data, 1), "pymavlink_frames": peer_frames})
-    print(f"parse: one datagram per shape; ours = FrameParser(datagram=True) best of {repeat}, "
-          f"peer = pymavlink {mav.__name__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run")
-    print("unbounded = the same parser without its per-datagram bounds (max_rejects, max_frames, max_refused); "
-          "checks = signature checks made (the signed shape: one key, one SHA-256 each)")
-    head = (f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'events':>6} {'frames':>6} {'checks':>6} {'unbounded us':>12} "
-            f"{'its checks':>10} {'pymavlink us':>12} {'its frames':>10} {'peer/ours':>9}")
+        rows.append(
+            {
+                "shape": name,
+                "bytes": len(data),
+                "events": events,
+                "frames": p.stats.frames,
+                "checks": sum(v.counts.values()) if v is not None else 0,
+                "unbounded_checks": sum(unbounded(name, data).verifier.counts.values())
+                if v is not None
+                else 0,
+                "ours_us": _best_us(lambda d: ours(name, d), data, repeat),
+                "unbounded_us": _best_us(lambda d: unbounded(name, d), data, 1),
+                "pymavlink_us": _best_us(lambda d: pymavlink(name, d), data, 1),
+                "pymavlink_frames": peer_frames,
+            }
+        )
+    print(
+        f"parse: one datagram per shape; ours = FrameParser(datagram=True) best of {repeat}, "
+        f"peer = pymavlink {mav.MAVLink.__module__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run"
+    )
+    print(
+        "unbounded = the same parser without its per-datagram bounds (max_rejects, max_frames, max_refused); "
+        "checks = signature checks made (the signed shape: one key, one SHA-256 each)"
+    )
+    head = (
+        f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'events':>6} {'frames':>6} {'checks':>6} {'unbounded us':>12} "
+        f"{'its checks':>10} {'pymavlink us':>12} {'its frames':>10} {'peer/ours':>9}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['shape']:<32} {r['bytes']:6d} {r['ours_us']:8.0f} {r['events']:6d} {r['frames']:6d} "
-              f"{r['checks']:6d} {r['unbounded_us']:12.0f} {r['unbounded_checks']:10d} {r['pymavlink_us']:12.0f} "
-              f"{r['pymavlink_frames']:10d} {r['pymavlink_us'] / r['ours_us']:9.1f}")
+        print(
+            f"{r['shape']:<32} {r['bytes']:6d} {r['ours_us']:8.0f} {r['events']:6d} {r['frames']:6d} "
+            f"{r['checks']:6d} {r['unbounded_us']:12.0f} {r['unbounded_checks']:10d} {r['pymavlink_us']:12.0f} "
+            f"{r['pymavlink_frames']:10d} {r['pymavlink_us'] / r['ours_us']:9.1f}"
+        )
     return rows
 
 
@@ -176,6 +210,7 @@ while (now := time.monotonic()) < end:
     time.sleep(0.001)
 print(sent, errors, time.monotonic() - start)
 """
+
 
 @dataclasses.dataclass(frozen=True)
 class Flood:
@@ -221,7 +256,9 @@ def spoof_datagrams(boats: int, start_s: float, rate: float, seconds: float) -> 
     now = [wall0]
     wrong_key = os.urandom(KEY_LEN)
     unsigned = [Encoder(s, 1) for s in range(1, boats + 1)]
-    signed = [Encoder(s, 1, signing_key=wrong_key, clock=lambda: now[0]) for s in range(1, boats + 1)]
+    signed = [
+        Encoder(s, 1, signing_key=wrong_key, clock=lambda: now[0]) for s in range(1, boats + 1)
+    ]
     out = []
     for i in range(n):
         b = i % boats
@@ -229,13 +266,28 @@ def spoof_datagrams(boats: int, start_s: float, rate: float, seconds: float) -> 
         x, y = track(t_s, b)
         now[0] = wall0 + i / rate + SPOOF_LEAD_S
         enc = (unsigned if i % 2 == 0 else signed)[b]
-        out.append(enc.encode(VesselSample(int(round((t_s + EPOCH_S) * 1000)), x + SPOOF_OFFSET_M, y, 0.4, 0.0,
-                                           0.0, 0.0, 0.0, 0.0, Valid.ALL)))
+        out.append(
+            enc.encode(
+                VesselSample(
+                    int(round((t_s + EPOCH_S) * 1000)),
+                    x + SPOOF_OFFSET_M,
+                    y,
+                    0.4,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    Valid.ALL,
+                )
+            )
+        )
     return out
 
 
-def attack_datagrams(kind: str, *, boats: int = 5, start_s: float = 0.0, rate: float = 1000.0,
-                     seconds: float = 1.0) -> list[bytes]:
+def attack_datagrams(
+    kind: str, *, boats: int = 5, start_s: float = 0.0, rate: float = 1000.0, seconds: float = 1.0
+) -> list[bytes]:
     """A pool of attack datagrams of one kind (cycled through by the attacker)."""
     rng = np.random.default_rng(1)
     if kind == "random":
@@ -244,21 +296,35 @@ def attack_datagrams(kind: str, *, boats: int = 5, start_s: float = 0.0, rate: f
         return [shapes()["0xFD + max-length header"]]
     if kind == "valid":
         enc = Encoder(255, 190)
-        return [enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
-                for _ in range(256)]
+        return [
+            enc.encode(
+                mav.MAVLink_heartbeat_message(
+                    mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+                )
+            )
+            for _ in range(256)
+        ]
     if kind == "fake8":
         encs = [Encoder(s, 1) for s in FAKE_IDS]
-        return [encs[i % 8].encode(VesselSample(1000 + i, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL))
-                for i in range(256)]
+        return [
+            encs[i % 8].encode(
+                VesselSample(1000 + i, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL)
+            )
+            for i in range(256)
+        ]
     if kind == "spoof":
         return spoof_datagrams(boats, start_s, rate, seconds)
     if kind == "wrongkey":
-        return [wrong_key_datagram(range(1, boats + 1), start_s + i, os.urandom(KEY_LEN)) for i in range(16)]
+        return [
+            wrong_key_datagram(range(1, boats + 1), start_s + i, os.urandom(KEY_LEN))
+            for i in range(16)
+        ]
     raise ValueError(f"attack kind {kind!r}")
 
 
 def _wait_started(pid: int, timeout_s: float = 60.0) -> None:
     """Until the GCS has finished starting (imports, compiled kernels): its CPU goes idle."""
+
     def cpu() -> float:
         with open(f"/proc/{pid}/stat") as f:
             parts = f.read().rsplit(")", 1)[1].split()
@@ -274,19 +340,47 @@ def _wait_started(pid: int, timeout_s: float = 60.0) -> None:
     raise SystemExit(f"the GCS (pid {pid}) was still busy starting after {timeout_s:g} s")
 
 
-def flood_run(name: str, flood: Flood, *, boats: int, before_s: float, during_s: float, after_s: float) -> dict:
+def flood_run(
+    name: str, flood: Flood, *, boats: int, before_s: float, during_s: float, after_s: float
+) -> dict:
     with tempfile.TemporaryDirectory(prefix="oceano-attacks-") as tmp:
-        return _flood_run(name, flood, Path(tmp), boats=boats, before_s=before_s, during_s=during_s,
-                          after_s=after_s)
+        return _flood_run(
+            name,
+            flood,
+            Path(tmp),
+            boats=boats,
+            before_s=before_s,
+            during_s=during_s,
+            after_s=after_s,
+        )
 
 
-def _flood_run(name: str, flood: Flood, tmp: Path, *, boats: int, before_s: float, during_s: float,
-               after_s: float) -> dict:
+def _flood_run(
+    name: str,
+    flood: Flood,
+    tmp: Path,
+    *,
+    boats: int,
+    before_s: float,
+    during_s: float,
+    after_s: float,
+) -> dict:
     kind, rate = flood.kind, flood.rate
     port = free_udp_port()
     out = tmp / "states.jsonl"
-    cmd = [sys.executable, "-m", "gcs.cli", "gcs", "--link", f"udpin:127.0.0.1:{port}", "--no-zenoh",
-           "--states-out", str(out), "--lost-after", "30"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "gcs.cli",
+        "gcs",
+        "--link",
+        f"udpin:127.0.0.1:{port}",
+        "--no-zenoh",
+        "--states-out",
+        str(out),
+        "--lost-after",
+        "30",
+    ]
     if flood.roster:
         cmd += ["--roster", ",".join(str(s) for s in range(1, boats + 1))]
     key = None
@@ -305,19 +399,37 @@ def _flood_run(name: str, flood: Flood, tmp: Path, *, boats: int, before_s: floa
         plan = []  # (offset_s, boat, time_boot_ms)
         for k in range(int(total_s * RATE_HZ)):
             for b in range(boats):
-                plan.append((k * period + b * period / boats, b, int(round((k * period + EPOCH_S) * 1000))))
+                plan.append(
+                    (k * period + b * period / boats, b, int(round((k * period + EPOCH_S) * 1000)))
+                )
         sent_wall: dict[tuple[int, int], float] = {}
         start = time.monotonic()
         wall0 = time.time()
         for offset_s, b, t_ms in plan:
             if attacker is None and kind is not None and offset_s >= before_s:
-                attacker = subprocess.Popen([sys.executable, "-c", ATTACKER, kind, str(rate), str(during_s), str(port),
-                                             root, str(boats), repr(offset_s)], stdout=subprocess.PIPE, text=True)
+                attacker = subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-c",
+                        ATTACKER,
+                        kind,
+                        str(rate),
+                        str(during_s),
+                        str(port),
+                        root,
+                        str(boats),
+                        repr(offset_s),
+                    ],
+                    stdout=subprocess.PIPE,
+                    text=True,
+                )
             delay = start + offset_s - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
             x, y = track(t_ms / 1000 - EPOCH_S, b)
-            frame = encs[b].encode(VesselSample(t_ms, x, y, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL))
+            frame = encs[b].encode(
+                VesselSample(t_ms, x, y, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL)
+            )
             sent_wall[(b + 1, t_ms)] = time.time()
             sock.sendto(frame, ("127.0.0.1", port))
         attack = {"sent": 0}
@@ -341,63 +453,109 @@ def _flood_run(name: str, flood: Flood, tmp: Path, *, boats: int, before_s: floa
         x, y = track(p["t_s"] - EPOCH_S, p["sysid"] - 1)
         off_m.append(float(np.hypot(p["x_m"] - x, p["y_m"] - y)))
     spoofed = sum(d > SPOOF_OFFSET_M / 2 for d in off_m)
-    states = [p for p, d in zip(states, off_m) if d <= SPOOF_OFFSET_M / 2]  # the rates are the genuine ones
+    states = [
+        p for p, d in zip(states, off_m) if d <= SPOOF_OFFSET_M / 2
+    ]  # the rates are the genuine ones
     # Phases by publication time (wall_s, from the run's start): the rate the operators saw.
     pub = np.array([p["wall_s"] - wall0 for p in states])
-    phases = {"before": (0.5, before_s), "during": (before_s, before_s + during_s),
-              "after": (before_s + during_s, before_s + during_s + after_s)}
+    phases = {
+        "before": (0.5, before_s),
+        "during": (before_s, before_s + during_s),
+        "after": (before_s + during_s, before_s + during_s + after_s),
+    }
     rates = {k: float(((pub >= a) & (pub < b)).sum() / (b - a)) for k, (a, b) in phases.items()}
     got = {(p["sysid"], round(p["t_s"] * 1000)) for p in states}
-    lat = [p["wall_s"] - sent_wall[key] for p in states if (key := (p["sysid"], round(p["t_s"] * 1000))) in sent_wall]
+    lat = [
+        p["wall_s"] - sent_wall[key]
+        for p in states
+        if (key := (p["sysid"], round(p["t_s"] * 1000))) in sent_wall
+    ]
     lost = {}
     for k, (a, b) in phases.items():
         keys = [key for key in sent_wall if a <= (key[1] / 1000 - EPOCH_S) < b]
         lost[k] = sum(key not in got for key in keys)
-    return {"attack": name, "signed": flood.signed, "rates": rates, "lost": lost, "sent": len(sent_wall),
-            "received": len(got & set(sent_wall)), "forged": len(foreign) + spoofed,
-            "foreign_ids": sorted({p["sysid"] for p in foreign}), "max_off_track_m": max(off_m, default=0.0),
-            "p99_ms": float(np.percentile(lat, 99) * 1000) if lat else float("nan"), "attacker": attack}
+    return {
+        "attack": name,
+        "signed": flood.signed,
+        "rates": rates,
+        "lost": lost,
+        "sent": len(sent_wall),
+        "received": len(got & set(sent_wall)),
+        "forged": len(foreign) + spoofed,
+        "foreign_ids": sorted({p["sysid"] for p in foreign}),
+        "max_off_track_m": max(off_m, default=0.0),
+        "p99_ms": float(np.percentile(lat, 99) * 1000) if lat else float("nan"),
+        "attacker": attack,
+    }
 
 
-def flood_section(boats: int, before_s: float, during_s: float, after_s: float, only: list[str] | None) -> list[dict]:
-    chosen = {name: f for name, f in FLOODS.items()
-              if not only or f.kind is None or any(o in name for o in only)}
+def flood_section(
+    boats: int, before_s: float, during_s: float, after_s: float, only: list[str] | None
+) -> list[dict]:
+    chosen = {
+        name: f
+        for name, f in FLOODS.items()
+        if not only or f.kind is None or any(o in name for o in only)
+    }
     # Only the peers the chosen attacks are compared with (the unsigned one at least, as before).
-    chosen = {name: f for name, f in chosen.items()
-              if f.kind is not None or not f.signed or any(g.signed for g in chosen.values() if g.kind is not None)}
-    rows = [flood_run(name, f, boats=boats, before_s=before_s, during_s=during_s, after_s=after_s)
-            for name, f in chosen.items()]
+    chosen = {
+        name: f
+        for name, f in chosen.items()
+        if f.kind is not None
+        or not f.signed
+        or any(g.signed for g in chosen.values() if g.kind is not None)
+    }
+    rows = [
+        flood_run(name, f, boats=boats, before_s=before_s, during_s=during_s, after_s=after_s)
+        for name, f in chosen.items()
+    ]
     peer = {r["signed"]: r["rates"] for r in rows if FLOODS[r["attack"]].kind is None}
-    print(f"flood: {boats} boats x {RATE_HZ:g} Hz OCEANO_SAMPLE, one datagram each, {before_s:g} s calm, "
-          f"{during_s:g} s flood, {after_s:g} s calm; peer = the same run without attack, signed or not as the "
-          f"attack's; forged = published states the attacker made")
+    print(
+        f"flood: {boats} boats x {RATE_HZ:g} Hz OCEANO_SAMPLE, one datagram each, {before_s:g} s calm, "
+        f"{during_s:g} s flood, {after_s:g} s calm; peer = the same run without attack, signed or not as the "
+        f"attack's; forged = published states the attacker made"
+    )
     width = max(len(r["attack"]) for r in rows)
-    head = (f"{'attack':<{width}} {'signed':>6} {'sent/s':>7} {'before/s':>8} {'during/s':>8} {'after/s':>7} "
-            f"{'during/peer':>11} {'lost b/d/a':>11} {'p99 ms':>7} {'forged':>6}")
+    head = (
+        f"{'attack':<{width}} {'signed':>6} {'sent/s':>7} {'before/s':>8} {'during/s':>8} {'after/s':>7} "
+        f"{'during/peer':>11} {'lost b/d/a':>11} {'p99 ms':>7} {'forged':>6}"
+    )
     print(head)
     print("-" * len(head))
     for r in rows:
         a = r["attacker"]
         lost = r["lost"]
         r["during_peer"] = r["rates"]["during"] / peer[r["signed"]]["during"]
-        print(f"{r['attack']:<{width}} {'yes' if r['signed'] else 'no':>6} {a.get('rate', 0):7.0f} "
-              f"{r['rates']['before']:8.1f} {r['rates']['during']:8.1f} {r['rates']['after']:7.1f} "
-              f"{r['during_peer']:11.0%} {lost['before']:>3}/{lost['during']:>3}/{lost['after']:>3} "
-              f"{r['p99_ms']:7.1f} {r['forged']:6d}")
+        print(
+            f"{r['attack']:<{width}} {'yes' if r['signed'] else 'no':>6} {a.get('rate', 0):7.0f} "
+            f"{r['rates']['before']:8.1f} {r['rates']['during']:8.1f} {r['rates']['after']:7.1f} "
+            f"{r['during_peer']:11.0%} {lost['before']:>3}/{lost['during']:>3}/{lost['after']:>3} "
+            f"{r['p99_ms']:7.1f} {r['forged']:6d}"
+        )
     for r in rows:
         if r["forged"] or r["foreign_ids"]:
-            print(f"  {r['attack']}: states of ids {r['foreign_ids']}, furthest {r['max_off_track_m']:.0f} m off track")
-    print(f"furthest genuine state from its boat's track: {max(r['max_off_track_m'] for r in rows):.2f} m "
-          f"(a spoofed one would be ~{SPOOF_OFFSET_M:.0f} m off)")
-    ok = all(r["during_peer"] >= 0.95 and r["lost"]["after"] == 0 and r["forged"] == 0 for r in rows)
-    print(f"target (>= 95 % of the peer's rate during every flood, nothing lost after, nothing forged): "
-          f"{'yes' if ok else 'NO'}")
+            print(
+                f"  {r['attack']}: states of ids {r['foreign_ids']}, furthest {r['max_off_track_m']:.0f} m off track"
+            )
+    print(
+        f"furthest genuine state from its boat's track: {max(r['max_off_track_m'] for r in rows):.2f} m "
+        f"(a spoofed one would be ~{SPOOF_OFFSET_M:.0f} m off)"
+    )
+    ok = all(
+        r["during_peer"] >= 0.95 and r["lost"]["after"] == 0 and r["forged"] == 0 for r in rows
+    )
+    print(
+        f"target (>= 95 % of the peer's rate during every flood, nothing lost after, nothing forged): "
+        f"{'yes' if ok else 'NO'}"
+    )
     return rows
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sections", nargs="*", default=["parse", "flood"], help="parse, flood (default both)")
+    ap.add_argument(
+        "sections", nargs="*", default=["parse", "flood"], help="parse, flood (default both)"
+    )
     ap.add_argument("--boats", type=int, default=5)
     ap.add_argument("--before", type=float, default=3.0)
     ap.add_argument("--during", type=float, default=5.0)

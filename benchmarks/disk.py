@@ -24,14 +24,16 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
+sys.path.insert(
+    0, str(Path(__file__).resolve().parents[1])
+)  # the repository, before benchmarks/gcs.py
 
-from dialect import messages as dm  # noqa: E402
-from dialect.budget import realistic_samples  # noqa: E402
-from dialect.stream import Encoder  # noqa: E402
-from gcs.core.records import PathRecord, VesselRecord  # noqa: E402
-from gcs.store import WAL_MAX_BYTES, Store  # noqa: E402
-from gcs.tlog import TlogWriter, tlog_files  # noqa: E402
+from dialect import messages as dm
+from dialect.budget import realistic_samples
+from dialect.stream import Encoder
+from gcs.core.records import PathRecord, VesselRecord
+from gcs.store import WAL_MAX_BYTES, Store
+from gcs.tlog import TlogWriter, tlog_files
 
 
 def _store_run(folder: Path, writes: int, points: int, wal_max_bytes: int) -> dict:
@@ -45,15 +47,28 @@ def _store_run(folder: Path, writes: int, points: int, wal_max_bytes: int) -> di
         if k % 9 < 3:  # a replan: a new path id, its points written whole
             pid[vid] += 1
         cur = k % (points - 1)
-        store.save([VesselRecord(vid, "oceano", pid[vid] + 1, {"x_m": float(k)},
-                                 PathRecord(pid[vid], pts, 0, cur + 1, cur, {"path_id": pid[vid]}))])
+        store.save(
+            [
+                VesselRecord(
+                    vid,
+                    "oceano",
+                    pid[vid] + 1,
+                    {"x_m": float(k)},
+                    PathRecord(pid[vid], pts, 0, cur + 1, cur, {"path_id": pid[vid]}),
+                )
+            ]
+        )
         wal = Path(f"{db}-wal")
         peak = max(peak, wal.stat().st_size if wal.exists() else 0)
     per_write_s = (time.perf_counter() - t0) / writes
     stats = store.stats()
     store.close()
-    return {"wal_peak_bytes": max(peak, stats["wal_bytes_max"]), "db_bytes": db.stat().st_size,
-            "checkpoints": stats["checkpoints"], "per_write_s": per_write_s}
+    return {
+        "wal_peak_bytes": max(peak, stats["wal_bytes_max"]),
+        "db_bytes": db.stat().st_size,
+        "checkpoints": stats["checkpoints"],
+        "per_write_s": per_write_s,
+    }
 
 
 def _tlog_run(folder: Path, records: int, rotate_bytes: int) -> dict:
@@ -64,7 +79,11 @@ def _tlog_run(folder: Path, records: int, rotate_bytes: int) -> dict:
         w.write(1.8e9 + k * 0.01, frame)
     per_record_s = (time.perf_counter() - t0) / records
     w.close()
-    return {"files": len(tlog_files(folder / "run.tlog")), "bytes": w.bytes, "per_record_s": per_record_s}
+    return {
+        "files": len(tlog_files(folder / "run.tlog")),
+        "bytes": w.bytes,
+        "per_record_s": per_record_s,
+    }
 
 
 def main() -> None:
@@ -73,25 +92,35 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=5000)
     ap.add_argument("--records", type=int, default=200_000)
     args = ap.parse_args()
-    print(f"state DB: {args.writes} writes of 3 vessels, {args.points}-point paths ({args.points * 24 / 1e3:.0f} kB)")
+    print(
+        f"state DB: {args.writes} writes of 3 vessels, {args.points}-point paths ({args.points * 24 / 1e3:.0f} kB)"
+    )
     runs = {}
     for name, limit in (("checkpointed", WAL_MAX_BYTES), ("sqlite-auto", 1 << 62)):
         with tempfile.TemporaryDirectory() as d:
             runs[name] = r = _store_run(Path(d), args.writes, args.points, limit)
-        print(f"  {name:13s} WAL peak {r['wal_peak_bytes'] / 1e6:6.2f} MB  file {r['db_bytes'] / 1e6:5.2f} MB  "
-              f"{r['checkpoints']:4d} checkpoints  {r['per_write_s'] * 1e3:6.2f} ms a write")
+        print(
+            f"  {name:13s} WAL peak {r['wal_peak_bytes'] / 1e6:6.2f} MB  file {r['db_bytes'] / 1e6:5.2f} MB  "
+            f"{r['checkpoints']:4d} checkpoints  {r['per_write_s'] * 1e3:6.2f} ms a write"
+        )
     a, b = runs["checkpointed"], runs["sqlite-auto"]
-    print(f"  ratio checkpointed/sqlite-auto: WAL peak {a['wal_peak_bytes'] / b['wal_peak_bytes']:.2f}, "
-          f"time a write {a['per_write_s'] / b['per_write_s']:.2f}")
+    print(
+        f"  ratio checkpointed/sqlite-auto: WAL peak {a['wal_peak_bytes'] / b['wal_peak_bytes']:.2f}, "
+        f"time a write {a['per_write_s'] / b['per_write_s']:.2f}"
+    )
     print(f"tlog: {args.records} records")
     tl = {}
     for name, rotate in (("rotated 1 MB", 1_000_000), ("one file", 0)):
         with tempfile.TemporaryDirectory() as d:
             tl[name] = r = _tlog_run(Path(d), args.records, rotate)
-        print(f"  {name:13s} {r['files']:4d} files  {r['bytes'] / 1e6:6.1f} MB  "
-              f"{r['per_record_s'] * 1e6:5.2f} µs a record")
-    print(f"  ratio rotated/one file, time a record: "
-          f"{tl['rotated 1 MB']['per_record_s'] / tl['one file']['per_record_s']:.2f}")
+        print(
+            f"  {name:13s} {r['files']:4d} files  {r['bytes'] / 1e6:6.1f} MB  "
+            f"{r['per_record_s'] * 1e6:5.2f} µs a record"
+        )
+    print(
+        f"  ratio rotated/one file, time a record: "
+        f"{tl['rotated 1 MB']['per_record_s'] / tl['one file']['per_record_s']:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -25,13 +25,15 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before benchmarks/gcs.py
+sys.path.insert(
+    0, str(Path(__file__).resolve().parents[1])
+)  # the repository, before benchmarks/gcs.py
 
-import numpy as np  # noqa: E402
+import numpy as np
+from fleet_load import EPOCH_S, PER_NETWORK, batch, cpu_s, start_gcs, stop
 
-from dialect.stream import Encoder  # noqa: E402
-from fleet_load import EPOCH_S, PER_NETWORK, batch, cpu_s, start_gcs, stop  # noqa: E402
-from gcs.vessel_id import vessel_id  # noqa: E402
+from dialect.stream import Encoder
+from gcs.vessel_id import vessel_id
 
 # The subscriber writes each state's figures as it arrives (a run of minutes would leave it
 # millions of payloads to decode at the end, more than any timeout), and closes the file on SIGTERM.
@@ -60,7 +62,9 @@ with zenoh.open(conf) as session:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--vessels", type=int, default=1000, help="250 per MAVLink network (one UDP link each)")
+    ap.add_argument(
+        "--vessels", type=int, default=1000, help="250 per MAVLink network (one UDP link each)"
+    )
     ap.add_argument("--rate", type=float, default=5.0, help="samples per second per vessel")
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=20.0)
@@ -71,7 +75,11 @@ def main() -> None:
     period_ms = int(1000 / args.rate)
     batch_period = args.batch / args.rate
     rng = np.random.default_rng(0)
-    noise = iter(rng.normal(0, 0.5, (args.vessels * args.batch * int(args.seconds * args.rate / args.batch + 1), 2)))
+    noise = iter(
+        rng.normal(
+            0, 0.5, (args.vessels * args.batch * int(args.seconds * args.rate / args.batch + 1), 2)
+        )
+    )
     # vessel i is system (i % 250) + 1 on network i // 250
     vessels = [(divmod(i, PER_NETWORK)) for i in range(args.vessels)]
     encs = [Encoder(k + 1, 1) for _, k in vessels]
@@ -94,8 +102,11 @@ def main() -> None:
     gcs, ports, zport = start_gcs(args.vessels)
     procs = [gcs]
     try:  # every process started is stopped, whatever happens
-        sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, f"tcp/127.0.0.1:{zport}", str(out_file)],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        sub = subprocess.Popen(
+            [sys.executable, "-c", SUBSCRIBER, f"tcp/127.0.0.1:{zport}", str(out_file)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         procs.append(sub)
         cpu0, main0 = cpu_s(gcs.pid), cpu_s(gcs.pid, gcs.pid)
         time.sleep(1.5)
@@ -127,24 +138,39 @@ def main() -> None:
     out_file.unlink()
     lat = np.array(latencies) * 1000
     sent_at = np.array(sent_at)
-    print(f"load: {args.vessels} vessels on {networks} networks x {args.rate:g} Hz in batches of {args.batch} over UDP "
-          f"for {args.seconds:g} s (one datagram per vessel per batch, slots spread over the cycle)")
-    print(f"samples sent {sent_samples}, states received over Zenoh {received}, "
-          f"lost {max(0, sent_samples - received)} ({max(0, sent_samples - received) / sent_samples:.2%})")
+    print(
+        f"load: {args.vessels} vessels on {networks} networks x {args.rate:g} Hz in batches of {args.batch} over UDP "
+        f"for {args.seconds:g} s (one datagram per vessel per batch, slots spread over the cycle)"
+    )
+    print(
+        f"samples sent {sent_samples}, states received over Zenoh {received}, "
+        f"lost {max(0, sent_samples - received)} ({max(0, sent_samples - received) / sent_samples:.2%})"
+    )
     if lat.size:
-        print(f"arrival -> Zenoh publication latency: p50 {np.percentile(lat, 50):.2f} ms, "
-              f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})")
+        print(
+            f"arrival -> Zenoh publication latency: p50 {np.percentile(lat, 50):.2f} ms, "
+            f"p99 {np.percentile(lat, 99):.2f} ms, max {lat.max():.2f} ms (n={lat.size})"
+        )
         gcs_lat = np.array(in_gcs) * 1000  # to the put, by the GCS's wall_s stamp (same clock)
-        print(f"  of which in the GCS (send -> put): p50 {np.percentile(gcs_lat, 50):.2f} ms, "
-              f"p99 {np.percentile(gcs_lat, 99):.2f} ms, max {gcs_lat.max():.2f} ms; Zenoh and the "
-              f"subscriber the rest")
-        print("per second of the run (s: p50 / p99 ms):  " + "  ".join(
-            f"{k}: {np.percentile(lat[w], 50):.1f} / {np.percentile(lat[w], 99):.1f}"
-            for k in range(int(np.ceil(sent_at.max())) + 1) if (w := (sent_at >= k) & (sent_at < k + 1)).any()))
+        print(
+            f"  of which in the GCS (send -> put): p50 {np.percentile(gcs_lat, 50):.2f} ms, "
+            f"p99 {np.percentile(gcs_lat, 99):.2f} ms, max {gcs_lat.max():.2f} ms; Zenoh and the "
+            f"subscriber the rest"
+        )
+        print(
+            "per second of the run (s: p50 / p99 ms):  "
+            + "  ".join(
+                f"{k}: {np.percentile(lat[w], 50):.1f} / {np.percentile(lat[w], 99):.1f}"
+                for k in range(int(np.ceil(sent_at.max())) + 1)
+                if (w := (sent_at >= k) & (sent_at < k + 1)).any()
+            )
+        )
     span = args.seconds + 2.5
-    print(f"GCS CPU: {cpu:.1f} s over {span:.1f} s = {cpu / span:.0%} of one core "
-          f"(the Python thread {main_cpu / span:.0%}, zenoh's threads {(cpu - main_cpu) / span:.0%}); "
-          f"load generator {gen_cpu / args.seconds:.0%}, subscriber {sub_cpu / span:.0%} of one core")
+    print(
+        f"GCS CPU: {cpu:.1f} s over {span:.1f} s = {cpu / span:.0%} of one core "
+        f"(the Python thread {main_cpu / span:.0%}, zenoh's threads {(cpu - main_cpu) / span:.0%}); "
+        f"load generator {gen_cpu / args.seconds:.0%}, subscriber {sub_cpu / span:.0%} of one core"
+    )
 
 
 if __name__ == "__main__":

@@ -14,7 +14,6 @@ from estimator.errors import (
     EstimatorConfigError,
     EstimatorError,
     EstimatorShapeError,
-    EstimatorStateError,
     EstimatorVesselError,
 )
 from estimator.fleet import FleetFilter, FleetStepResult
@@ -34,7 +33,6 @@ __all__ = [
     "EstimatorConfigError",
     "EstimatorError",
     "EstimatorShapeError",
-    "EstimatorStateError",
     "EstimatorVesselError",
     "FleetFilter",
     "FleetStepResult",

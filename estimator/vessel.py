@@ -17,7 +17,6 @@ import numpy as np
 
 from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig
-from estimator.errors import EstimatorStateError
 from estimator.kalman import H_SELECT, predict, update
 from estimator.measurement import (
     REASONS,
@@ -106,11 +105,6 @@ class VesselFilter:
         self._samples = dict.fromkeys(_SAMPLE_COUNTERS, 0)
 
     @property
-    def initialised(self) -> bool:
-        """True once the filter holds a state."""
-        return self.x is not None
-
-    @property
     def counts(self) -> dict[str, int]:
         """Masked components per reason and sample counters (updates, late, uninitialised)."""
         out = {name: int(n) for name, n in zip(REASONS, self._masked)}
@@ -125,15 +119,6 @@ class VesselFilter:
                 self._transitions.clear()
             hit = self._transitions[dt] = self.model.transition(dt)
         return hit
-
-    def predict_to(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Predicted ``(x, P)`` at ``t_s`` without changing the filter."""
-        if self.x is None or self.P is None or self.t_s is None:
-            raise EstimatorStateError(
-                "predict_to: filter not initialised (no sample with a valid position yet)"
-            )
-        F, Q = self.model.transition(max(0.0, t_s - self.t_s))
-        return predict(self.x, self.P, F, Q)
 
     def step(self, m: Measurement) -> StepInfo:
         """Predict to ``m.t_s`` and fuse ``m``.

@@ -69,8 +69,13 @@ def named_files(request: object) -> list[tuple[str, str]]:
 class OperatorFiles:
     """See the module docstring. ``access``: the folder-bound reader; ``origin``: the fleet's frame."""
 
-    def __init__(self, access: FileAccess, origin, timeout_s: float = READ_TIMEOUT_S,
-                 max_reads: int = MAX_READS) -> None:
+    def __init__(
+        self,
+        access: FileAccess,
+        origin,
+        timeout_s: float = READ_TIMEOUT_S,
+        max_reads: int = MAX_READS,
+    ) -> None:
         self.access = access
         self.origin = origin
         self.timeout_s = timeout_s
@@ -86,13 +91,14 @@ class OperatorFiles:
             A file refused (missing, outside the folders, not regular, too large), the reads
             busy, or the read not done within ``timeout_s``.
         """
-        wanted = named_files(request)
-        if not wanted:
+        if not isinstance(request, dict) or not (wanted := named_files(request)):
             return None
-        verb = request["verb"]  # type: ignore[index]
+        verb = request["verb"]
         if not self._slots.acquire(blocking=False):
             self.stats["busy"] += 1
-            raise OperatorFileError(f"{verb}: the GCS is still reading other files; try again", verb, wanted[0][0])
+            raise OperatorFileError(
+                f"{verb}: the GCS is still reading other files; try again", verb, wanted[0][0]
+            )
         loop = asyncio.get_running_loop()
         done: asyncio.Future = loop.create_future()
         ahead = ReadAhead(self.access.folders, self.access.max_bytes, source=self.access)
@@ -113,14 +119,21 @@ class OperatorFiles:
         threading.Thread(target=work, name=f"oceano-files-{verb}", daemon=True).start()
         try:
             error = await asyncio.wait_for(asyncio.shield(done), self.timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             self.stats["timeouts"] += 1
-            raise OperatorFileError(f"{verb}: reading {' and '.join(repr(n) for _, n in wanted)} took longer "
-                                    f"than {self.timeout_s:g} s", verb, wanted[0][0]) from None
+            raise OperatorFileError(
+                f"{verb}: reading {' and '.join(repr(n) for _, n in wanted)} took longer "
+                f"than {self.timeout_s:g} s",
+                verb,
+                wanted[0][0],
+            ) from None
         if isinstance(error, FileRefusedError):
             self.stats["refused"] += 1
-            raise OperatorFileError(f"{verb}: {error}", verb, error.what if error.what in ("area", "lines")
-                                    else "mission") from None
+            raise OperatorFileError(
+                f"{verb}: {error}",
+                verb,
+                error.what if error.what in ("area", "lines") else "mission",
+            ) from None
         if error is not None and not isinstance(error, PlannerError):
             raise error
         self.stats["read"] += len(wanted)
@@ -152,4 +165,11 @@ def allowed_folders(folders: tuple[str, ...] | None, own_files: list[str]) -> tu
     return tuple(dict.fromkeys(str(Path(f).resolve().parent) for f in own_files))
 
 
-__all__ = ["MAX_READS", "READ_TIMEOUT_S", "OperatorFiles", "ReadAhead", "allowed_folders", "named_files"]
+__all__ = [
+    "MAX_READS",
+    "READ_TIMEOUT_S",
+    "OperatorFiles",
+    "ReadAhead",
+    "allowed_folders",
+    "named_files",
+]

@@ -74,8 +74,15 @@ class MeshRole:
     #: When this GCS claimed its networks (:meth:`claimed`), and how long it counts as new.
     claimed_at_s: float | None = None
     grace_s: float = 3.0
-    stats: dict[str, int] = field(default_factory=lambda: {
-        "takeovers": 0, "claim_conflicts": 0, "networks_fenced": 0, "commands_not_owned": 0, "paths_refused": 0})
+    stats: dict[str, int] = field(
+        default_factory=lambda: {
+            "takeovers": 0,
+            "claim_conflicts": 0,
+            "networks_fenced": 0,
+            "commands_not_owned": 0,
+            "paths_refused": 0,
+        }
+    )
 
     def __post_init__(self) -> None:
         if self.standby:
@@ -104,7 +111,11 @@ class MeshRole:
         self.claimed_at_s = now_s
 
     def _newcomer(self, now_s: float | None) -> bool:
-        return now_s is not None and self.claimed_at_s is not None and now_s - self.claimed_at_s < self.grace_s
+        return (
+            now_s is not None
+            and self.claimed_at_s is not None
+            and now_s - self.claimed_at_s < self.grace_s
+        )
 
     def on_event(self, ev: MeshEvent, now_s: float | None = None) -> list[RoleEvent]:
         """Decide on one event seen at ``now_s`` (s, the clock of :meth:`claimed`)."""
@@ -135,8 +146,13 @@ class MeshRole:
     def _take_over(self) -> TookOver:
         primary = self.standby_for
         assert primary is not None
-        self.term = max([c.term for c in self.others.values() if c.network in self.networks]
-                        + [self.term], default=0) + 1
+        self.term = (
+            max(
+                [c.term for c in self.others.values() if c.network in self.networks] + [self.term],
+                default=0,
+            )
+            + 1
+        )
         self.standby_for = None
         self.fenced.clear()
         self.stats["takeovers"] += 1
@@ -167,15 +183,25 @@ class MeshRole:
             return  # nobody owns it: the core says whether it knows the vessel
         self.stats["commands_not_owned"] += 1
         where = f"GCS {owner!r} owns it" if owner else "no GCS serves it now"
-        raise NotOwner(f"vessel {vid} (network {network}): {where}; GCS {self.name!r} is "
-                       f"{self.role} for it" + (f" (send to oceano/<fleet>/gcs/{owner}/command)" if owner else ""))
+        raise NotOwner(
+            f"vessel {vid} (network {network}): {where}; GCS {self.name!r} is "
+            f"{self.role} for it"
+            + (f" (send to oceano/<fleet>/gcs/{owner}/command)" if owner else "")
+        )
 
     def describe(self) -> dict:
         """The ``mesh`` part of a status reply."""
-        return {"name": self.name, "role": self.role, "term": self.term, "networks": sorted(self.networks),
-                "fenced": sorted(self.fenced), "standby_for": self.standby_for,
-                "took_over_wall_s": self.took_over_wall_s, "first_beacon_wall_s": self.first_beacon_wall_s,
-                **self.stats}
+        return {
+            "name": self.name,
+            "role": self.role,
+            "term": self.term,
+            "networks": sorted(self.networks),
+            "fenced": sorted(self.fenced),
+            "standby_for": self.standby_for,
+            "took_over_wall_s": self.took_over_wall_s,
+            "first_beacon_wall_s": self.first_beacon_wall_s,
+            **self.stats,
+        }
 
 
 class MeshShell:
@@ -204,12 +230,19 @@ class MeshShell:
         if role.standby:
             if self.bus.config.connect:
                 wait_for_transport(self.bus.session, self.timeout_s)
-            if role.standby_for not in alive_names(self.bus.session, self.bus.fleet, self.timeout_s):
-                notes.append(f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it appears, "
-                             "and taking over only once it has gone")
+            if role.standby_for not in alive_names(
+                self.bus.session, self.bus.fleet, self.timeout_s
+            ):
+                notes.append(
+                    f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it appears, "
+                    "and taking over only once it has gone"
+                )
             self._path_sub = self.bus.session.declare_subscriber(
-                every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes()))
-            for reply in self.bus.session.get(every_vessel(self.bus.fleet, "path"), timeout=self.timeout_s):
+                every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes())
+            )
+            for reply in self.bus.session.get(
+                every_vessel(self.bus.fleet, "path"), timeout=self.timeout_s
+            ):
                 if reply.ok is not None:
                     self._on_path(reply.ok.payload.to_bytes())
         else:
@@ -260,8 +293,11 @@ class MeshShell:
             except ValueError:
                 self.paths_dropped += 1
                 continue
-            if isinstance(payload, dict) and isinstance(payload.get("network"), int) \
-                    and payload["network"] in self.role.networks:
+            if (
+                isinstance(payload, dict)
+                and isinstance(payload.get("network"), int)
+                and payload["network"] in self.role.networks
+            ):
                 out.append(payload)
 
     def close(self) -> None:

@@ -31,14 +31,27 @@ SCHEMA_LINK = "oceano.link/1"
 #: receiver fix (GPS_RAW_INT) and the position it reported.
 SCHEMA_GNSS = "oceano.gnss/1"
 SCHEMA_SAMPLE = "oceano.sample/1"
-#: A fleet survey's payloads (``survey/<id>/{plan,lines,coverage}``, built by :mod:`gcs.survey.record`).
+#: A fleet survey's payloads (``survey/<id>/{plan,lines,coverage}``, by :mod:`gcs.survey.record`).
 SCHEMA_SURVEY_PLAN = "oceano.survey.plan/1"
 SCHEMA_SURVEY_LINES = "oceano.survey.lines/1"
 SCHEMA_SURVEY_COVERAGE = "oceano.survey.coverage/1"
-SURVEY_SCHEMAS: Mapping[str, str] = {"plan": SCHEMA_SURVEY_PLAN, "lines": SCHEMA_SURVEY_LINES,
-                                     "coverage": SCHEMA_SURVEY_COVERAGE}
+SURVEY_SCHEMAS: Mapping[str, str] = {
+    "plan": SCHEMA_SURVEY_PLAN,
+    "lines": SCHEMA_SURVEY_LINES,
+    "coverage": SCHEMA_SURVEY_COVERAGE,
+}
 #: The schema each kind of vessel payload carries.
 SCHEMAS: Mapping[str, str] = {"state": SCHEMA_STATE, "path": SCHEMA_PATH, "link": SCHEMA_LINK}
 
-__all__ = ["SCHEMAS", "SCHEMA_GNSS", "SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_SAMPLE", "SCHEMA_STATE",
-           "SCHEMA_SURVEY_COVERAGE", "SCHEMA_SURVEY_LINES", "SCHEMA_SURVEY_PLAN", "SURVEY_SCHEMAS"]
+__all__ = [
+    "SCHEMAS",
+    "SCHEMA_GNSS",
+    "SCHEMA_LINK",
+    "SCHEMA_PATH",
+    "SCHEMA_SAMPLE",
+    "SCHEMA_STATE",
+    "SCHEMA_SURVEY_COVERAGE",
+    "SCHEMA_SURVEY_LINES",
+    "SCHEMA_SURVEY_PLAN",
+    "SURVEY_SCHEMAS",
+]

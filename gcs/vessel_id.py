@@ -42,10 +42,15 @@ def split(vid: int) -> tuple[int, int]:
 
 def check(vid: object) -> int:
     """Return ``vid`` if it is a vessel id (``network * 1000 + sysid``, sysid 1..254), else raise."""
-    if isinstance(vid, bool) or not isinstance(vid, int) or not (
-            0 < vid < (MAX_NETWORK + 1) * STRIDE and 1 <= vid % STRIDE <= MAX_SYSID):
-        raise VesselIdError(f"vessel id {vid!r}: expected network * {STRIDE} + system id (1..{MAX_SYSID}), "
-                            f"e.g. 17 or 2017")
+    if (
+        isinstance(vid, bool)
+        or not isinstance(vid, int)
+        or not (0 < vid < (MAX_NETWORK + 1) * STRIDE and 1 <= vid % STRIDE <= MAX_SYSID)
+    ):
+        raise VesselIdError(
+            f"vessel id {vid!r}: expected network * {STRIDE} + system id (1..{MAX_SYSID}), "
+            f"e.g. 17 or 2017"
+        )
     return vid
 
 
@@ -58,4 +63,6 @@ def check_network(network: object) -> int:
 def describe(vid: int) -> str:
     """``vessel 17``, or ``vessel 2017 (system 17 on network 2)``."""
     network, sysid = divmod(vid, STRIDE)
-    return f"vessel {vid}" if network == 0 else f"vessel {vid} (system {sysid} on network {network})"
+    return (
+        f"vessel {vid}" if network == 0 else f"vessel {vid} (system {sysid} on network {network})"
+    )

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from simulator.control import LqrGains, LqrWeights, control_law, design_lqr
 from dialect.angles import wrap_angle
+from simulator.control import LqrGains, LqrWeights, control_law, design_lqr
 from simulator.dynamics import CALM, BoatParams, Environment, f, rk4_step, wind_loads
 from simulator.errors import SimulatorParameterError, SimulatorShapeError
 from simulator.guidance import GuidanceParams, Mode, PathFollower
@@ -68,8 +68,15 @@ class TruthLog:
         self._t: list[float] = []
         self._rows: list[np.ndarray] = []
 
-    def append(self, t_s: float, x: np.ndarray, u: np.ndarray, ref: np.ndarray,
-               est: np.ndarray, mode: np.ndarray) -> None:
+    def append(
+        self,
+        t_s: float,
+        x: np.ndarray,
+        u: np.ndarray,
+        ref: np.ndarray,
+        est: np.ndarray,
+        mode: np.ndarray,
+    ) -> None:
         self._t.append(t_s)
         self._rows.append(np.concatenate([x, u, ref, est, mode[:, None]], axis=1))
 
@@ -83,9 +90,23 @@ class TruthLog:
             r = np.zeros((0, 14))
         else:
             r = np.stack([row[i] for row in self._rows])
-        return BoatLog(t, r[:, 0], r[:, 1], r[:, 2], r[:, 3], r[:, 4], r[:, 5], r[:, 6],
-                       r[:, 7], r[:, 8], r[:, 9], r[:, 10], r[:, 11], r[:, 12],
-                       r[:, 13].astype(int))
+        return BoatLog(
+            t,
+            r[:, 0],
+            r[:, 1],
+            r[:, 2],
+            r[:, 3],
+            r[:, 4],
+            r[:, 5],
+            r[:, 6],
+            r[:, 7],
+            r[:, 8],
+            r[:, 9],
+            r[:, 10],
+            r[:, 11],
+            r[:, 12],
+            r[:, 13].astype(int),
+        )
 
 
 class Fleet:
@@ -140,7 +161,8 @@ class Fleet:
         n_sub = self.dt_s / physics_dt_s
         if not (physics_dt_s > 0 and abs(n_sub - round(n_sub)) < 1e-9):
             raise SimulatorParameterError(
-                f"physics_dt_s = {physics_dt_s!r}: must divide the control period {self.dt_s} s")
+                f"physics_dt_s = {physics_dt_s!r}: must divide the control period {self.dt_s} s"
+            )
         self.n_sub = int(round(n_sub))
         self.physics_dt_s = self.dt_s / self.n_sub
         if x0 is None:

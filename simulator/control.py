@@ -49,13 +49,23 @@ class LqrWeights:
     torque_nm: float = 4.0
 
     def __post_init__(self) -> None:
-        for name in ("speed_err_mps", "heading_err_rad", "yaw_rate_err_radps", "thrust_n", "torque_nm"):
+        for name in (
+            "speed_err_mps",
+            "heading_err_rad",
+            "yaw_rate_err_radps",
+            "thrust_n",
+            "torque_nm",
+        ):
             if not getattr(self, name) > 0:
-                raise SimulatorParameterError(f"LqrWeights.{name} = {getattr(self, name)!r}: must be > 0")
+                raise SimulatorParameterError(
+                    f"LqrWeights.{name} = {getattr(self, name)!r}: must be > 0"
+                )
 
     @property
     def Q(self) -> np.ndarray:
-        return np.diag([self.speed_err_mps**-2, self.heading_err_rad**-2, self.yaw_rate_err_radps**-2])
+        return np.diag(
+            [self.speed_err_mps**-2, self.heading_err_rad**-2, self.yaw_rate_err_radps**-2]
+        )
 
     @property
     def R(self) -> np.ndarray:

@@ -109,19 +109,32 @@ class GuidanceParams:
     pivot_speed_mps: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("lookahead_min_m", "crab_tau_s", "gcs_timeout_s", "hold_radius_m",
-                     "hold_arrive_m", "hold_speed_mps", "stop_decel_mps2", "stop_creep_mps",
-                     "pivot_done_rad", "pivot_speed_mps"):
+        for name in (
+            "lookahead_min_m",
+            "crab_tau_s",
+            "gcs_timeout_s",
+            "hold_radius_m",
+            "hold_arrive_m",
+            "hold_speed_mps",
+            "stop_decel_mps2",
+            "stop_creep_mps",
+            "pivot_done_rad",
+            "pivot_speed_mps",
+        ):
             if not getattr(self, name) > 0:
-                raise SimulatorParameterError(f"GuidanceParams.{name} = {getattr(self, name)!r}: must be > 0")
+                raise SimulatorParameterError(
+                    f"GuidanceParams.{name} = {getattr(self, name)!r}: must be > 0"
+                )
         if not self.pivot_done_rad < self.pivot_angle_rad:
             raise SimulatorParameterError(
                 f"GuidanceParams.pivot_done_rad = {self.pivot_done_rad!r}: must be < "
-                f"pivot_angle_rad = {self.pivot_angle_rad!r}")
+                f"pivot_angle_rad = {self.pivot_angle_rad!r}"
+            )
         if not self.hold_arrive_m < self.hold_radius_m:
             raise SimulatorParameterError(
                 f"GuidanceParams.hold_arrive_m = {self.hold_arrive_m!r}: must be < "
-                f"hold_radius_m = {self.hold_radius_m!r}")
+                f"hold_radius_m = {self.hold_radius_m!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -167,9 +180,7 @@ class GuidanceOutput:
     mode: Mode
 
 
-def path_geometry(
-    x_m: np.ndarray, y_m: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def path_geometry(x_m: np.ndarray, y_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Arc length, unwrapped vertex heading and vertex curvature of a polyline.
 
     Parameters
@@ -284,7 +295,8 @@ class PathFollower:
         if path_id == self.path_id and self._x.size and first_index > last + 1:
             raise WindowError(
                 f"first_index = {first_index}: path {path_id} holds indices "
-                f"{self._first}..{last}, so the next window must start at <= {last + 1}")
+                f"{self._first}..{last}, so the next window must start at <= {last + 1}"
+            )
         # Build the new window aside and commit it only once it is known to be valid: a window
         # refused half-way must leave the held path exactly as it was.
         seg, e_int, first = self._seg, self._e_int, self._first
@@ -302,9 +314,13 @@ class PathFollower:
             seg -= drop
             first += drop
             sl = slice(drop, n_before)
-            old = (self._x[sl], self._y[sl], self._speed[sl],
-                   None if self._head_in is None else self._head_in[sl],
-                   None if self._kappa_in is None else self._kappa_in[sl])
+            old = (
+                self._x[sl],
+                self._y[sl],
+                self._speed[sl],
+                None if self._head_in is None else self._head_in[sl],
+                None if self._kappa_in is None else self._kappa_in[sl],
+            )
         new_x = np.concatenate([old[0], x])
         new_y = np.concatenate([old[1], y])
         if new_x.size >= 2:
@@ -385,8 +401,9 @@ class PathFollower:
             return Progress(self.path_id, -1, -1, -1, self._finished, self.mode, self._failsafe)
         last = self._first + n - 1
         current = last if self._finished else min(self._first + self._seg + 1, last)
-        return Progress(self.path_id, self._first, last, current, self._finished, self.mode,
-                        self._failsafe)
+        return Progress(
+            self.path_id, self._first, last, current, self._finished, self.mode, self._failsafe
+        )
 
     # -- the guidance law ---------------------------------------------------------------
     def update(
@@ -431,8 +448,13 @@ class PathFollower:
             return self._station(pos, heading_rad)
         return GuidanceOutput(0.0, float(heading_rad), 0.0, np.nan, self.mode)
 
-    def _follow(self, pos: np.ndarray, vel: np.ndarray, heading: float, dt: float,
-                ) -> GuidanceOutput | None:
+    def _follow(
+        self,
+        pos: np.ndarray,
+        vel: np.ndarray,
+        heading: float,
+        dt: float,
+    ) -> GuidanceOutput | None:
         p = self.params
         x, y = self._x, self._y
         last_seg = x.size - 2
@@ -458,7 +480,9 @@ class PathFollower:
         s_here = self._s[k] + max(tau, 0.0) * L
         speed_ref = float(np.interp(s_here, self._s, self._speed))
         to_end = max(float(self._s[-1]) - s_here, 0.0)
-        speed_ref = min(speed_ref, max(float(np.sqrt(2.0 * p.stop_decel_mps2 * to_end)), p.stop_creep_mps))
+        speed_ref = min(
+            speed_ref, max(float(np.sqrt(2.0 * p.stop_decel_mps2 * to_end)), p.stop_creep_mps)
+        )
         chi = float(np.interp(s_here, self._s, self._head))
         v_along = max(float(vel @ d) / L, 0.0)
         delta = max(p.lookahead_min_m, p.lookahead_time_s * max(v_along, speed_ref))
@@ -474,7 +498,9 @@ class PathFollower:
         if self._pivoting:
             self._pivoting = off > p.pivot_done_rad
         else:
-            self._pivoting = off > p.pivot_angle_rad and float(np.hypot(vel[0], vel[1])) < p.pivot_speed_mps
+            self._pivoting = (
+                off > p.pivot_angle_rad and float(np.hypot(vel[0], vel[1])) < p.pivot_speed_mps
+            )
         if self._pivoting:
             return GuidanceOutput(0.0, heading_ref, 0.0, e, Mode.FOLLOW)
         return GuidanceOutput(speed_ref, heading_ref, v_along * kappa, e, Mode.FOLLOW)

@@ -36,8 +36,16 @@ VALID_GNSS = VALID_GNSS_POS | VALID_GNSS_VEL
 VALID_IMU = VALID_AX | VALID_AY
 VALID_ALL = 0xFF
 #: Field names in validity-bit order.
-FIELDS = ("x_m", "y_m", "vx_mps", "vy_mps", "ax_body_mps2", "ay_body_mps2",
-          "heading_rad", "yaw_rate_radps")
+FIELDS = (
+    "x_m",
+    "y_m",
+    "vx_mps",
+    "vy_mps",
+    "ax_body_mps2",
+    "ay_body_mps2",
+    "heading_rad",
+    "yaw_rate_radps",
+)
 
 
 @dataclass(frozen=True)
@@ -84,19 +92,31 @@ class SensorParams:
         if not (ratio >= 1.0 and abs(ratio - round(ratio)) < 1e-9):
             raise SimulatorParameterError(
                 f"SensorParams.gnss_rate_hz = {self.gnss_rate_hz!r}: must divide "
-                f"rate_hz = {self.rate_hz!r}")
-        for name in ("gnss_pos_std_m", "gnss_vel_std_mps", "gnss_corr_time_s",
-                     "imu_accel_std_mps2", "gyro_std_radps", "compass_std_rad",
-                     "gnss_dropout_mean_interval_s"):
+                f"rate_hz = {self.rate_hz!r}"
+            )
+        for name in (
+            "gnss_pos_std_m",
+            "gnss_vel_std_mps",
+            "gnss_corr_time_s",
+            "imu_accel_std_mps2",
+            "gyro_std_radps",
+            "compass_std_rad",
+            "gnss_dropout_mean_interval_s",
+        ):
             if not getattr(self, name) >= 0:
-                raise SimulatorParameterError(f"SensorParams.{name} = {getattr(self, name)!r}: must be >= 0")
+                raise SimulatorParameterError(
+                    f"SensorParams.{name} = {getattr(self, name)!r}: must be >= 0"
+                )
         if not self.gnss_dropout_mean_duration_s > 0:
             raise SimulatorParameterError(
                 f"SensorParams.gnss_dropout_mean_duration_s = "
-                f"{self.gnss_dropout_mean_duration_s!r}: must be > 0")
+                f"{self.gnss_dropout_mean_duration_s!r}: must be > 0"
+            )
         for name in ("imu_fail_p", "gyro_fail_p", "compass_fail_p"):
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise SimulatorParameterError(f"SensorParams.{name} = {getattr(self, name)!r}: need 0..1")
+                raise SimulatorParameterError(
+                    f"SensorParams.{name} = {getattr(self, name)!r}: need 0..1"
+                )
 
     @property
     def dt_s(self) -> float:
@@ -111,8 +131,14 @@ class SensorParams:
     @classmethod
     def noiseless(cls) -> SensorParams:
         """Perfect sensors (no noise, no dropouts), for reference runs."""
-        return cls(gnss_pos_std_m=0.0, gnss_vel_std_mps=0.0, gnss_dropout_mean_interval_s=0.0,
-                   imu_accel_std_mps2=0.0, gyro_std_radps=0.0, compass_std_rad=0.0)
+        return cls(
+            gnss_pos_std_m=0.0,
+            gnss_vel_std_mps=0.0,
+            gnss_dropout_mean_interval_s=0.0,
+            imu_accel_std_mps2=0.0,
+            gyro_std_radps=0.0,
+            compass_std_rad=0.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -190,8 +216,13 @@ class SensorSuite:
         r = self._rng.random(self.n)
         self._in_dropout = np.where(self._in_dropout, r >= stop, r < start)
 
-    def sample(self, t_s: float, x: np.ndarray, xdot: np.ndarray, v_lee_mps: np.ndarray | None = None,
-               ) -> FleetReadings:
+    def sample(
+        self,
+        t_s: float,
+        x: np.ndarray,
+        xdot: np.ndarray,
+        v_lee_mps: np.ndarray | None = None,
+    ) -> FleetReadings:
         """Read every sensor of every boat.
 
         Parameters
@@ -217,7 +248,9 @@ class SensorSuite:
             self._step_dropouts()
             if p.gnss_corr_time_s > 0:
                 a = np.exp(-p.dt_s * p.gnss_every / p.gnss_corr_time_s)
-                self._gnss_err = a * self._gnss_err + np.sqrt(1 - a * a) * p.gnss_pos_std_m * noise[:, 0:2]
+                self._gnss_err = (
+                    a * self._gnss_err + np.sqrt(1 - a * a) * p.gnss_pos_std_m * noise[:, 0:2]
+                )
             else:
                 self._gnss_err = p.gnss_pos_std_m * noise[:, 0:2]
             ok = ~self._in_dropout

@@ -19,7 +19,11 @@ PY = [sys.executable, "-m", "gcs.cli"]
 
 def leg_mission(*points_m: tuple[float, float], name: str | None = None) -> str:
     """A mission file (TOML) through ``points_m`` (local ENU, m) from the fleet's default origin."""
-    lines = ([f'name = "{name}"'] if name else []) + ["[origin]", "lat_deg = 57.0525", "lon_deg = 9.9270"]
+    lines = ([f'name = "{name}"'] if name else []) + [
+        "[origin]",
+        "lat_deg = 57.0525",
+        "lon_deg = 9.9270",
+    ]
     for x, y in points_m:
         lines += ["[[waypoint]]", f"x_m = {x!r}", f"y_m = {y!r}"]
     return "\n".join(lines) + "\n"
@@ -31,8 +35,14 @@ def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.P
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     out = open(log, "w") if log is not None else subprocess.PIPE
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", *args], cwd=REPO, env=env, stdout=out,
-                            stderr=subprocess.STDOUT if log is not None else subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", *args],
+        cwd=REPO,
+        env=env,
+        stdout=out,
+        stderr=subprocess.STDOUT if log is not None else subprocess.PIPE,
+        text=True,
+    )
     if log is not None:
         out.close()
     try:
@@ -48,7 +58,6 @@ def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.P
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
-
 
 
 def read_states(path: Path) -> list[dict]:
@@ -72,7 +81,9 @@ def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         for p in procs:
-            assert p.poll() is None, f"{p.args[3]} exited with {p.returncode} while waiting for {what}"
+            assert p.poll() is None, (
+                f"{p.args[3]} exited with {p.returncode} while waiting for {what}"
+            )
         value = pred()
         if value:
             return value
@@ -94,7 +105,7 @@ def mavlink_listener() -> Iterator[tuple[int, dict]]:
     """
     import threading
 
-    from dialect._generated import oceano as mav
+    import dialect as mav
 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
@@ -132,6 +143,7 @@ async def first_value(agen, predicate=lambda v: True, timeout_s: float = 20.0):
         async for value in agen:
             if predicate(value):
                 return value
+
     try:
         return await asyncio.wait_for(pick(), timeout_s)
     finally:

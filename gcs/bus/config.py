@@ -25,8 +25,17 @@ from .keys import check_fleet
 
 MODES = ("router", "peer", "client")
 #: Zenoh link protocols, and those whose address is HOST:PORT.
-ENDPOINT_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe",
-                      "serial", "vsock")
+ENDPOINT_PROTOCOLS = (
+    "tcp",
+    "udp",
+    "tls",
+    "quic",
+    "ws",
+    "unixsock-stream",
+    "unixpipe",
+    "serial",
+    "vsock",
+)
 _HOST_PORT_PROTOCOLS = {"tcp", "udp", "tls", "quic", "ws"}
 ENDPOINT_FORM = "a Zenoh endpoint is PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447"
 
@@ -69,7 +78,7 @@ def check_endpoint(endpoint: str, what: str = "endpoint") -> str:
             why = "no host"
         elif not (port.isdigit() and int(port) <= 65535):
             why = f"port {port!r} is not 0..65535"
-        elif ":" in host and not bracketed or "[" in host and not bracketed:
+        elif (":" in host and not bracketed) or ("[" in host and not bracketed):
             why = f"host {host!r}: an IPv6 address goes in brackets, e.g. tcp/[::1]:7447"
     if why is not None:
         raise BusConfigError(f"{what} {endpoint!r}: {why}; {ENDPOINT_FORM}")
@@ -87,7 +96,8 @@ def split_endpoint(endpoint: str) -> tuple[str, str, int, str]:
 
 _RUST_LOCATION = re.compile(r"\s*\bat\s+\S+?\.rs:\d+(?::\d+)?\.?")
 _JSON5_MESSAGE = re.compile(
-    r'Json5Err\(Message \{ msg: "((?:[^"\\]|\\.)*)"(?:, location: (?:None|Some\(Location \{[^{}]*\}\)))? \}\)')
+    r'Json5Err\(Message \{ msg: "((?:[^"\\]|\\.)*)"(?:, location: (?:None|Some\(Location \{[^{}]*\}\)))? \}\)'
+)
 _RUST_STR = re.compile(r'\bStr\("((?:[^"\\]|\\.)*)"\)')
 _SINGLE = re.compile(r"\bSingle\(([^()]*)\)")
 
@@ -210,7 +220,9 @@ class BusConfig:
             raise BusConfigError(
                 f"reconnect_period_s={p!r}: must be (initial, max) with 0 < initial <= max"
             )
-        if self.credentials is not None and (len(self.credentials) != 2 or not all(self.credentials)):
+        if self.credentials is not None and (
+            len(self.credentials) != 2 or not all(self.credentials)
+        ):
             raise BusConfigError("credentials: must be (user, password), both non-empty")
         for name in ("operators", "gcs_users"):
             value = getattr(self, name)
@@ -223,15 +235,23 @@ class BusConfig:
             both = sorted(set(self.operators) & set(self.gcs_accounts))
             if both:
                 raise BusConfigError(
-                    f"account(s) {both}: both an operator and the GCS's; give each one role")
+                    f"account(s) {both}: both an operator and the GCS's; give each one role"
+                )
             users = read_users_file(self.users_file)
             missing = [u for u in self.operators if u not in users]
             if missing:
-                raise BusConfigError(f"users_file={self.users_file!r}: operator(s) {missing} have no password there")
+                raise BusConfigError(
+                    f"users_file={self.users_file!r}: operator(s) {missing} have no password there"
+                )
         self._check_tls()
-        if not (self.logins_per_s >= 0 and math.isfinite(self.logins_per_s)) or self.login_burst < 1:
-            raise BusConfigError(f"logins_per_s={self.logins_per_s!r}, login_burst={self.login_burst!r}: "
-                                 "need logins_per_s >= 0 (0: no limit) and login_burst >= 1")
+        if (
+            not (self.logins_per_s >= 0 and math.isfinite(self.logins_per_s))
+            or self.login_burst < 1
+        ):
+            raise BusConfigError(
+                f"logins_per_s={self.logins_per_s!r}, login_burst={self.login_burst!r}: "
+                "need logins_per_s >= 0 (0: no limit) and login_burst >= 1"
+            )
         object.__setattr__(self, "login_exempt", tuple(self.login_exempt))
         parse_networks(self.login_exempt)
         pairs = []
@@ -252,18 +272,28 @@ class BusConfig:
         listens, connects = self._tls_endpoints()
         given = [n for n in ("tls_ca", "tls_cert", "tls_key") if getattr(self, n) is not None]
         if (given or self.tls_mtls) and not (listens or connects):
-            raise BusConfigError(f"{', '.join(given) or 'tls_mtls'}: no tls/ endpoint to use it on "
-                                 "(listen or connect tls/HOST:PORT)")
+            raise BusConfigError(
+                f"{', '.join(given) or 'tls_mtls'}: no tls/ endpoint to use it on "
+                "(listen or connect tls/HOST:PORT)"
+            )
         if (self.tls_cert is None) != (self.tls_key is None):
-            raise BusConfigError("tls_cert and tls_key: give both (the certificate and its private key) or neither")
+            raise BusConfigError(
+                "tls_cert and tls_key: give both (the certificate and its private key) or neither"
+            )
         if listens and self.tls_cert is None:
-            raise BusConfigError(f"listen={list(self.listen)}: a tls/ endpoint needs tls_cert and tls_key "
-                                 "(the router's certificate and private key)")
+            raise BusConfigError(
+                f"listen={list(self.listen)}: a tls/ endpoint needs tls_cert and tls_key "
+                "(the router's certificate and private key)"
+            )
         if (connects or self.tls_mtls) and self.tls_ca is None:
             why = "tls_mtls" if self.tls_mtls and not connects else f"connect={list(self.connect)}"
-            raise BusConfigError(f"{why}: needs tls_ca (--tls-ca: the CA that signed the router's certificate)")
+            raise BusConfigError(
+                f"{why}: needs tls_ca (--tls-ca: the CA that signed the router's certificate)"
+            )
         if self.tls_mtls and connects and self.tls_cert is None:
-            raise BusConfigError("tls_mtls: a client needs tls_cert and tls_key (its own certificate)")
+            raise BusConfigError(
+                "tls_mtls: a client needs tls_cert and tls_key (its own certificate)"
+            )
         for name in ("tls_ca", "tls_cert"):
             path = getattr(self, name)
             if path is not None and not Path(path).is_file():
@@ -304,19 +334,32 @@ class BusConfig:
         tls_mtls: bool = False,
     ) -> BusConfig:
         """A console's configuration: client mode, no listening, quick reconnection."""
-        return cls(fleet=fleet, mode="client", listen=(), connect=tuple(connect),
-                   connect_timeout_s=connect_timeout_s,
-                   reconnect_period_s=reconnect_period_s, overrides=tuple(overrides),
-                   config_file=config_file, credentials=credentials, tls_ca=tls_ca, tls_cert=tls_cert,
-                   tls_key=tls_key, tls_mtls=tls_mtls)
+        return cls(
+            fleet=fleet,
+            mode="client",
+            listen=(),
+            connect=tuple(connect),
+            connect_timeout_s=connect_timeout_s,
+            reconnect_period_s=reconnect_period_s,
+            overrides=tuple(overrides),
+            config_file=config_file,
+            credentials=credentials,
+            tls_ca=tls_ca,
+            tls_cert=tls_cert,
+            tls_key=tls_key,
+            tls_mtls=tls_mtls,
+        )
 
     def access_control(self) -> dict:
         """The zenoh ``access_control`` section that gives every account of ``users_file``
         its role (GCS, operator, reader): see :func:`gcs.bus.acl.access_control`."""
         if self.users_file is None:
-            raise BusConfigError("access_control: needs a users_file (the accounts to give roles to)")
-        return access_control(self.fleet, read_users_file(self.users_file), self.operators,
-                              self.gcs_accounts)
+            raise BusConfigError(
+                "access_control: needs a users_file (the accounts to give roles to)"
+            )
+        return access_control(
+            self.fleet, read_users_file(self.users_file), self.operators, self.gcs_accounts
+        )
 
     @property
     def gcs_accounts(self) -> tuple[str, ...]:
@@ -340,7 +383,9 @@ class BusConfig:
             except ValueError:  # a host name: gated
                 return True
 
-        return tuple(e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls") and reachable(e))
+        return tuple(
+            e for e in self.listen if e.split("/", 1)[0] in ("tcp", "tls") and reachable(e)
+        )
 
     def to_zenoh(self, listen: tuple[str, ...] | None = None) -> zenoh.Config:
         """Build the layered :class:`zenoh.Config` (file → fields → overrides).
@@ -351,12 +396,16 @@ class BusConfig:
             try:
                 conf = zenoh.Config.from_file(Path(self.config_file))
             except Exception as exc:  # zenoh raises ZError or OSError-like errors
-                raise BusConfigError(f"config_file={self.config_file!r}: {zenoh_reason(exc)}") from exc
+                raise BusConfigError(
+                    f"config_file={self.config_file!r}: {zenoh_reason(exc)}"
+                ) from exc
         else:
             conf = zenoh.Config()
         settings: list[tuple[str, str]] = [("mode", json.dumps(self.mode))]
         if self.mode != "client":
-            settings.append(("listen/endpoints", json.dumps(list(self.listen if listen is None else listen))))
+            settings.append(
+                ("listen/endpoints", json.dumps(list(self.listen if listen is None else listen)))
+            )
         if self.connect:
             settings.append(("connect/endpoints", json.dumps(list(self.connect))))
         settings.append(("scouting/multicast/enabled", json.dumps(self.multicast_scouting)))
@@ -369,11 +418,18 @@ class BusConfig:
             settings.append(("connect/exit_on_failure", "true" if ms == 0 else "false"))
         if self.reconnect_period_s is not None:
             first, most = self.reconnect_period_s
-            settings.append(("connect/retry", json.dumps({
-                "period_init_ms": max(1, int(first * 1000)),
-                "period_max_ms": max(1, int(most * 1000)),
-                "period_increase_factor": 2,
-            })))
+            settings.append(
+                (
+                    "connect/retry",
+                    json.dumps(
+                        {
+                            "period_init_ms": max(1, int(first * 1000)),
+                            "period_max_ms": max(1, int(most * 1000)),
+                            "period_increase_factor": 2,
+                        }
+                    ),
+                )
+            )
         acl = None if self.users_file is None else self.access_control()
         settings += auth_settings(self.credentials, self.users_file, self.gcs_users[0], acl)
         settings += self.tls_settings()

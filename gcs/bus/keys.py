@@ -94,7 +94,12 @@ def survey_key(fleet: str, survey_id: str, kind: str) -> str:
 def parse_survey_key(key: str) -> tuple[str, str, str] | None:
     """Split ``oceano/<fleet>/survey/<id>/<kind>`` into ``(fleet, id, kind)``; None for any other key."""
     parts = str(key).split("/")
-    if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "survey" or parts[4] not in SURVEY_KINDS:
+    if (
+        len(parts) != 5
+        or parts[0] != KEY_ROOT
+        or parts[2] != "survey"
+        or parts[4] not in SURVEY_KINDS
+    ):
         return None
     return parts[1], parts[3], parts[4]
 
@@ -108,12 +113,6 @@ def command_keys(fleet: str) -> tuple[str, str]:
     """``command`` and ``command/**`` of a fleet: the operator's side of the key space."""
     base = command_key(fleet)
     return base, f"{base}/**"
-
-
-def command_suffix(fleet: str, key: str) -> str:
-    """What follows ``oceano/<fleet>/command/`` in ``key`` (a verb, say); ``""`` if nothing does."""
-    base = command_key(fleet) + "/"
-    return key[len(base):] if key.startswith(base) else ""
 
 
 def parse_vessel_key(key: str) -> tuple[str, int, str] | None:

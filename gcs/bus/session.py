@@ -24,7 +24,14 @@ from typing import Any
 import zenoh
 
 from .config import BusConfig, split_endpoint, zenoh_reason
-from .errors import BusClosedError, BusError, BusKeyError, BusOpenError, BusPayloadError, CommandRefused
+from .errors import (
+    BusClosedError,
+    BusError,
+    BusKeyError,
+    BusOpenError,
+    BusPayloadError,
+    CommandRefused,
+)
 from .gate import LoginGate, LoginThrottle, free_loopback_port
 from .keys import ALIVE, KINDS, command_key, every_vessel, fleet_prefix, gcs_key, vessel_key
 from .payloads import (
@@ -68,7 +75,7 @@ class BusStats:
 class _Slot:
     """One vessel key: its publisher and the latest payload (for the queryable)."""
 
-    __slots__ = ("key", "key_expr", "publisher", "latest")
+    __slots__ = ("key", "key_expr", "latest", "publisher")
 
     def __init__(self, key: str, publisher: zenoh.Publisher) -> None:
         self.key = key
@@ -152,10 +159,12 @@ class FleetBus:
             for gate in self._gates:  # once zenoh listens behind them: no session admitted in vain
                 gate.open()
             for kind in KINDS:
-                self._queryables.append(session.declare_queryable(
-                    every_vessel(self.fleet, kind),
-                    lambda query, kind=kind: self._on_query(kind, query),
-                ))
+                self._queryables.append(
+                    session.declare_queryable(
+                        every_vessel(self.fleet, kind),
+                        lambda query, kind=kind: self._on_query(kind, query),
+                    )
+                )
         except BaseException:
             self.close()
             raise
@@ -177,7 +186,9 @@ class FleetBus:
             protocol, host, port, tail = split_endpoint(endpoint)
             inner = free_loopback_port()
             self._gates.append(LoginGate((host, port), ("127.0.0.1", inner), throttle))
-            listen.append(f"{protocol}/127.0.0.1:{inner}{tail}")  # zenoh's ?metadata#config stay with it
+            listen.append(
+                f"{protocol}/127.0.0.1:{inner}{tail}"
+            )  # zenoh's ?metadata#config stay with it
         return tuple(listen)
 
     def _close_gates(self) -> None:
@@ -239,18 +250,6 @@ class FleetBus:
         """Put one fused estimate on ``vessel/<vessel>/state`` (call at every estimate)."""
         self.put(vessel, "state", state)
 
-    def put_path(self, vessel: int, path: Mapping[str, Any]) -> bool:
-        """Put the planned sub-waypoints on ``vessel/<vessel>/path``.
-
-        Returns False (and puts nothing) when the encoded path equals the last one put,
-        so the GCS may call this at every plan without flooding consoles.
-        """
-        return self.put(vessel, "path", path)
-
-    def put_link(self, vessel: int, link: Mapping[str, Any]) -> None:
-        """Put link statistics on ``vessel/<vessel>/link`` (about once a second)."""
-        self.put(vessel, "link", link)
-
     def put(self, vessel: int, kind: str, payload: Mapping[str, Any]) -> bool:
         """Encode and put one payload of ``kind``; returns whether it was put.
 
@@ -301,8 +300,12 @@ class FleetBus:
         key = survey_key(self.fleet, survey_id, kind)
         data = encode_survey_payload(kind, payload)
         try:
-            session.put(key, data, encoding=zenoh.Encoding.APPLICATION_JSON,
-                        congestion_control=zenoh.CongestionControl.DROP)
+            session.put(
+                key,
+                data,
+                encoding=zenoh.Encoding.APPLICATION_JSON,
+                congestion_control=zenoh.CongestionControl.DROP,
+            )
         except Exception as exc:
             raise BusError(f"put on {key}: {exc}") from exc
         with self._lock:
@@ -332,8 +335,9 @@ class FleetBus:
         """Drop a vessel's publishers, latest values and token (it left the fleet)."""
         self.undeclare_alive(vessel)
         with self._lock:
-            slots = [self._slots.pop((kind, vessel)) for kind in KINDS
-                     if (kind, vessel) in self._slots]
+            slots = [
+                self._slots.pop((kind, vessel)) for kind in KINDS if (kind, vessel) in self._slots
+            ]
         for slot in slots:
             slot.publisher.undeclare()
 
@@ -348,8 +352,12 @@ class FleetBus:
             for slot in slots:
                 latest = slot.latest
                 if latest is not None and slot.key_expr.intersects(asked):
-                    query.reply(slot.key, latest[0],
-                                encoding=zenoh.Encoding.APPLICATION_JSON, timestamp=latest[1])
+                    query.reply(
+                        slot.key,
+                        latest[0],
+                        encoding=zenoh.Encoding.APPLICATION_JSON,
+                        timestamp=latest[1],
+                    )
                     sent += 1
             with self._lock:
                 self._counts["queries_answered"] += 1
@@ -405,10 +413,15 @@ class FleetBus:
         session = self._require_open()
         if self._command_queryables:
             raise BusError(f"serve_commands: already serving commands for fleet {self.fleet!r}")
-        bases = [command_key(self.fleet)] + ([gcs_key(self.fleet, gcs_name, "command")] if gcs_name else [])
+        bases = [command_key(self.fleet)] + (
+            [gcs_key(self.fleet, gcs_name, "command")] if gcs_name else []
+        )
         for base in bases:
-            self._command_queryables.append(session.declare_queryable(
-                f"{base}/**", lambda query, base=base: self._on_command(handler, query, base)))
+            self._command_queryables.append(
+                session.declare_queryable(
+                    f"{base}/**", lambda query, base=base: self._on_command(handler, query, base)
+                )
+            )
 
     def _on_command(self, handler: CommandHandler, query: zenoh.Query, base: str) -> None:
         try:
@@ -423,12 +436,20 @@ class FleetBus:
                 envelope = {"ok": True, "result": self._run_command(handler, asked, raw, base)}
                 failed = False
             except Exception as exc:
-                envelope, failed, refused = error_envelope(exc), True, isinstance(exc, CommandRefused)
+                envelope, failed, refused = (
+                    error_envelope(exc),
+                    True,
+                    isinstance(exc, CommandRefused),
+                )
             try:
                 data = encode_json(envelope)
             except (TypeError, ValueError) as exc:
-                envelope, failed = error_envelope(
-                    BusPayloadError(f"command result is not JSON serialisable: {exc}")), True
+                envelope, failed = (
+                    error_envelope(
+                        BusPayloadError(f"command result is not JSON serialisable: {exc}")
+                    ),
+                    True,
+                )
                 data = encode_json(envelope)
             with self._lock:
                 self._counts["commands_failed" if failed else "commands_handled"] += 1
@@ -440,17 +461,20 @@ class FleetBus:
         finally:
             query.drop()
 
-    def _run_command(self, handler: CommandHandler, key: str, raw: zenoh.ZBytes | None, base: str) -> dict:
+    def _run_command(
+        self, handler: CommandHandler, key: str, raw: zenoh.ZBytes | None, base: str
+    ) -> dict:
         size = 0 if raw is None else len(raw)
         check_command_size(size)  # before the bytes are copied out of zenoh
-        suffix = key[len(base) + 1:] if key.startswith(base + "/") else ""
+        suffix = key[len(base) + 1 :] if key.startswith(base + "/") else ""
         payload = decode_command(raw.to_bytes() if size else b"", key, suffix)
         result = handler(payload)
         if result is None:
             result = {}
         if not isinstance(result, Mapping):
             raise BusPayloadError(
-                f"command handler returned {type(result).__name__}, expected a dict")
+                f"command handler returned {type(result).__name__}, expected a dict"
+            )
         return dict(result)
 
     # -- stats -----------------------------------------------------------------------

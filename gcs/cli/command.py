@@ -27,19 +27,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     # The verbs and their arguments come from the table the GCS validates against.
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    parser.epilog = ("verbs (fields go as --vessel N or --arg KEY=VALUE):\n"
-                     + describe_verbs().replace("%", "%%"))
-    parser.add_argument("verb", choices=list(VERBS), metavar="VERB", help=f"one of: {', '.join(VERBS)}")
-    parser.add_argument("--vessel", type=int, default=None,
-                        help="target vessel id (network * 1000 + system id: the system id on network 0)")
-    parser.add_argument("--sysid", type=int, default=None, help="target vessel by system id on network 0")
-    parser.add_argument("--arg", action="append", default=[], metavar="KEY=VALUE",
-                        help="extra command field; VALUE is JSON if it parses, else a string "
-                             "(repeatable)")
+    parser.epilog = (
+        "verbs (fields go as --vessel N or --arg KEY=VALUE):\n"
+        + describe_verbs().replace("%", "%%")
+    )
+    parser.add_argument(
+        "verb", choices=list(VERBS), metavar="VERB", help=f"one of: {', '.join(VERBS)}"
+    )
+    parser.add_argument(
+        "--vessel",
+        type=int,
+        default=None,
+        help="target vessel id (network * 1000 + system id: the system id on network 0)",
+    )
+    parser.add_argument(
+        "--sysid", type=int, default=None, help="target vessel by system id on network 0"
+    )
+    parser.add_argument(
+        "--arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="extra command field; VALUE is JSON if it parses, else a string (repeatable)",
+    )
     add_client_arguments(parser)
-    parser.add_argument("--timeout", type=float, default=5.0, metavar="S",
-                        help="seconds to wait for the router and then for the reply (default 5)")
-    parser.add_argument("--json", action="store_true", help="print the reply as one JSON line (for scripts)")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="seconds to wait for the router and then for the reply (default 5)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the reply as one JSON line (for scripts)"
+    )
 
 
 def parse_args_kv(items: list[str]) -> dict:
@@ -105,7 +126,10 @@ def describe_result(verb: str, result: object) -> str:
         return f"{who}: path {result['path_id']} assigned, {result.get('points')} sub-waypoints, uplink started"
     if verb == "set_rates" and "rate_hz" in result:
         plans = result.get("plan_ids") or {}
-        where = ", ".join(f"network {n}: plan {p}" for n, p in plans.items()) or "no vessels planned yet"
+        where = (
+            ", ".join(f"network {n}: plan {p}" for n, p in plans.items())
+            or "no vessels planned yet"
+        )
         return f"link plans now {result['rate_hz']:g} Hz, cycle {result.get('cycle_s', 0):g} s ({where})"
     fields = ", ".join(f"{k} {_short(v)}" for k, v in result.items() if k != "verb")
     return f"{who}: ok" + (f" ({fields})" if fields else "")
@@ -123,9 +147,13 @@ _COLUMNS = ("vessel", "kind", "mode", "armed", "lost", "samples", "last seen", "
 def status_table(status: dict) -> str:
     """The ``status`` reply as a person reads it: one row per vessel, one line per network plan,
     then the counters that are not zero, the refusals and the faults."""
-    owned = len({v.get("gcs") for v in status["vessels"]} - {None}) > 1  # several GCS on the mesh: say whose
+    owned = (
+        len({v.get("gcs") for v in status["vessels"]} - {None}) > 1
+    )  # several GCS on the mesh: say whose
     columns = _COLUMNS + (("gcs",) if owned else ())
-    rows = [columns] + [_vessel_row(v) + ((str(v.get("gcs") or "-"),) if owned else ()) for v in status["vessels"]]
+    rows = [columns] + [
+        _vessel_row(v) + ((str(v.get("gcs") or "-"),) if owned else ()) for v in status["vessels"]
+    ]
     if len(rows) == 1:
         lines = ["no vessels heard yet"]
     else:
@@ -135,17 +163,23 @@ def status_table(status: dict) -> str:
     plans = status.get("plans") or {}
     for network, p in plans.items():
         n = p["vessels"]
-        lines.append(f"network {network}: plan {p['plan_id']}, {n} vessel{'' if n == 1 else 's'}, {p['rate_hz']:g} Hz, "
-                     f"cycle {p['cycle_s']:g} s, {p['utilisation']:.0%} of the channel")
+        lines.append(
+            f"network {network}: plan {p['plan_id']}, {n} vessel{'' if n == 1 else 's'}, {p['rate_hz']:g} Hz, "
+            f"cycle {p['cycle_s']:g} s, {p['utilisation']:.0%} of the channel"
+        )
     if not plans:
         lines.append("no link plan yet")
-    meshes = status.get("gcs") or ({"": {"mesh": status["mesh"]}} if isinstance(status.get("mesh"), dict) else {})
+    meshes = status.get("gcs") or (
+        {"": {"mesh": status["mesh"]}} if isinstance(status.get("mesh"), dict) else {}
+    )
     for part in meshes.values():
         m = part.get("mesh") if isinstance(part, dict) else None
         if isinstance(m, dict):
             nets = ", ".join(map(str, m.get("networks") or [])) or "none"
             whose = f" for {m['standby_for']}" if m.get("standby_for") else ""
-            lines.append(f"gcs {m.get('name')}: {m.get('role')}{whose}, network {nets}, term {m.get('term')}")
+            lines.append(
+                f"gcs {m.get('name')}: {m.get('role')}{whose}, network {nets}, term {m.get('term')}"
+            )
     service = status.get("service") or {}
     # the service's own tables below; its command counts are the core's again
     own = {k: v for k, v in service.items() if k not in _LISTED_APART}
@@ -170,9 +204,16 @@ def _vessel_row(v: dict) -> tuple[str, ...]:
         mission = f"path {path['path_id']}: finished ({path['total']} points)"
     else:
         mission = f"path {path['path_id']}: point {path['current_index'] + 1}/{path['total']}"
-    return (str(v.get("vessel")), str(v.get("kind") or "-"), str(v.get("mode") or "-"),
-            "yes" if v.get("armed") else "no", "LOST" if v.get("lost") else "no", str(v.get("samples", "")),
-            "never" if seen is None else f"{seen:.1f} s ago", mission)
+    return (
+        str(v.get("vessel")),
+        str(v.get("kind") or "-"),
+        str(v.get("mode") or "-"),
+        "yes" if v.get("armed") else "no",
+        "LOST" if v.get("lost") else "no",
+        str(v.get("samples", "")),
+        "never" if seen is None else f"{seen:.1f} s ago",
+        mission,
+    )
 
 
 def _nonzero(counters: dict, prefix: str = "") -> list[str]:

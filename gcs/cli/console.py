@@ -32,21 +32,45 @@ from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_client_arguments(parser)
-    parser.add_argument("--once", action="store_true",
-                        help="print the table after the initial query and exit")
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object per received payload instead of the table")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="stop after S seconds (default: until Ctrl-C)")
-    parser.add_argument("--wait", type=float, default=5.0, metavar="S",
-                        help="how long to wait for the router at start and for the initial "
-                             "query's replies (default 5)")
-    parser.add_argument("--refresh", type=float, default=1.0, metavar="S",
-                        help="table redraw period (default 1)")
-    parser.add_argument("--stale-after", type=float, default=5.0, metavar="S",
-                        help="mark a vessel stale when not heard from for S seconds (default 5)")
-    parser.add_argument("--zenoh-log", default=None, metavar="LEVEL",
-                        help="enable zenoh's logs at LEVEL (error, warn, info, debug)")
+    parser.add_argument(
+        "--once", action="store_true", help="print the table after the initial query and exit"
+    )
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object per received payload instead of the table",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds (default: until Ctrl-C)",
+    )
+    parser.add_argument(
+        "--wait",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="how long to wait for the router at start and for the initial "
+        "query's replies (default 5)",
+    )
+    parser.add_argument(
+        "--refresh", type=float, default=1.0, metavar="S", help="table redraw period (default 1)"
+    )
+    parser.add_argument(
+        "--stale-after",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="mark a vessel stale when not heard from for S seconds (default 5)",
+    )
+    parser.add_argument(
+        "--zenoh-log",
+        default=None,
+        metavar="LEVEL",
+        help="enable zenoh's logs at LEVEL (error, warn, info, debug)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -67,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano console: {exc}", file=sys.stderr)
         return 2
 
-    def on_term(signum, frame):  # noqa: ARG001
+    def on_term(signum, frame):
         raise KeyboardInterrupt
 
     in_main = threading.current_thread() is threading.main_thread()
@@ -76,8 +100,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             session = zenoh.open(conf)
         except Exception as exc:
-            print(f"oceano console: cannot connect to {list(config.connect)}: {zenoh_reason(exc)}",
-                  file=sys.stderr)
+            print(
+                f"oceano console: cannot connect to {list(config.connect)}: {zenoh_reason(exc)}",
+                file=sys.stderr,
+            )
             return 2
         with session:
             _Console(args, session, config.fleet).run()
@@ -138,14 +164,18 @@ class _Console:
                 if not view.vessels and not self.feed.sweeping:
                     self.sweep()
                 next_sweep = now + sweep_every
-            wake = [t for t in (deadline, None if args.json else next_draw, next_sweep) if t is not None]
+            wake = [
+                t for t in (deadline, None if args.json else next_draw, next_sweep) if t is not None
+            ]
             event = watch.next_event(max(0.0, min(wake) - now) if wake else 0.5)
             while event is not None:
                 self.handle(event)
                 event = watch.next_event(None)
             if not args.json and not args.once and time.monotonic() >= next_draw:
                 self.draw(final=False)
-                next_draw += args.refresh * max(1, int((time.monotonic() - next_draw) / args.refresh) + 1)
+                next_draw += args.refresh * max(
+                    1, int((time.monotonic() - next_draw) / args.refresh) + 1
+                )
 
     def sweep(self) -> None:
         self.feed.sweep_started()

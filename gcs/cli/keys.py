@@ -28,21 +28,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     create = sub.add_parser("create", help="write a new random key to FILE (mode 0600)")
     create.add_argument("file", metavar="FILE")
     create.add_argument("--force", action="store_true", help="replace an existing file")
-    show = sub.add_parser("show", help="print the fingerprint of the key in FILE (never the key), "
-                                       "and of FILE.prev while a rotation lasts")
+    show = sub.add_parser(
+        "show",
+        help="print the fingerprint of the key in FILE (never the key), "
+        "and of FILE.prev while a rotation lasts",
+    )
     show.add_argument("file", metavar="FILE")
-    rotate = sub.add_parser("rotate", help="new key in FILE, the old one kept as FILE.prev (then SIGHUP the "
-                                           "boats, then the GCS)")
+    rotate = sub.add_parser(
+        "rotate",
+        help="new key in FILE, the old one kept as FILE.prev (then SIGHUP the boats, then the GCS)",
+    )
     rotate.add_argument("file", metavar="FILE")
-    retire = sub.add_parser("retire", help="delete FILE.prev, the key a rotation replaced (then SIGHUP)")
+    retire = sub.add_parser(
+        "retire", help="delete FILE.prev, the key a rotation replaced (then SIGHUP)"
+    )
     retire.add_argument("file", metavar="FILE")
 
 
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from dialect.signing import (SigningKeyError, create_key_file, fingerprint, load_key_pair, previous_path,
-                                 retire_key_file, rotate_key_file)
+    from dialect.signing import (
+        SigningKeyError,
+        create_key_file,
+        fingerprint,
+        load_key_pair,
+        previous_path,
+        retire_key_file,
+        rotate_key_file,
+    )
 
     try:
         if args.keys_action == "create":
@@ -50,8 +64,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"{args.file}: new signing key {fingerprint(key)}")
         elif args.keys_action == "rotate":
             new, old = rotate_key_file(args.file)
-            print(f"{args.file}: new signing key {fingerprint(new)}; previous {fingerprint(old)} kept in "
-                  f"{previous_path(args.file).name} until retired")
+            print(
+                f"{args.file}: new signing key {fingerprint(new)}; previous {fingerprint(old)} kept in "
+                f"{previous_path(args.file).name} until retired"
+            )
         elif args.keys_action == "retire":
             old = retire_key_file(args.file)
             if old is None:
@@ -60,7 +76,10 @@ def run(args: argparse.Namespace) -> int:
                 print(f"{args.file}: previous key {fingerprint(old)} retired")
         else:
             key, prev = load_key_pair(args.file)
-            print(f"{args.file}: {fingerprint(key)}" + (f" (previous {fingerprint(prev)})" if prev else ""))
+            print(
+                f"{args.file}: {fingerprint(key)}"
+                + (f" (previous {fingerprint(prev)})" if prev else "")
+            )
     except SigningKeyError as exc:
         print(f"oceano keys: {exc}", file=sys.stderr)
         return 1

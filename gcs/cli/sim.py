@@ -45,46 +45,119 @@ HELP = "run N simulated boats (SITL) that talk MAVLink to a ground station"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--boats", type=int, default=1, metavar="N", help="number of boats (default 1)")
-    parser.add_argument("--gcs", required=True, metavar="URL",
-                        help="udpout:HOST:PORT (GCS listens), udpin:HOST:PORT (boats listen on PORT+k) "
-                             "or serial:DEVICE:BAUD")
-    parser.add_argument("--speed", type=float, default=1.0, metavar="X",
-                        help="simulated seconds per wall second (default 1 = real time)")
+    parser.add_argument(
+        "--boats", type=int, default=1, metavar="N", help="number of boats (default 1)"
+    )
+    parser.add_argument(
+        "--gcs",
+        required=True,
+        metavar="URL",
+        help="udpout:HOST:PORT (GCS listens), udpin:HOST:PORT (boats listen on PORT+k) "
+        "or serial:DEVICE:BAUD",
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="simulated seconds per wall second (default 1 = real time)",
+    )
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
-    parser.add_argument("--mission", default=None, metavar="FILE",
-                        help="mission file (TOML/GeoJSON): the boats start it on their own, armed in AUTO")
-    parser.add_argument("--origin", default=None, metavar="LAT,LON",
-                        help="local-frame origin (default: the mission's, or the bundled Limfjord mission's)")
-    parser.add_argument("--sysid-base", type=int, default=1, metavar="ID",
-                        help="system id of the first boat (default 1)")
+    parser.add_argument(
+        "--mission",
+        default=None,
+        metavar="FILE",
+        help="mission file (TOML/GeoJSON): the boats start it on their own, armed in AUTO",
+    )
+    parser.add_argument(
+        "--origin",
+        default=None,
+        metavar="LAT,LON",
+        help="local-frame origin (default: the mission's, or the bundled Limfjord mission's)",
+    )
+    parser.add_argument(
+        "--sysid-base",
+        type=int,
+        default=1,
+        metavar="ID",
+        help="system id of the first boat (default 1)",
+    )
     parser.add_argument("--plot", default=None, metavar="DIR", help="draw tracking plots at exit")
-    parser.add_argument("--truth-out", default=None, metavar="FILE",
-                        help="write the true tracks at exit (.npz, or .jsonl for JSON lines)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="stop after S simulated seconds (default: run until interrupted)")
-    parser.add_argument("--standard-only", action="store_true",
-                        help="no oceano messages: a stock ArduPilot boat with typical stream rates")
-    parser.add_argument("--gcs-timeout", type=float, default=5.0, metavar="S",
-                        help="GCS heartbeat failsafe timeout, simulated seconds (default 5)")
-    parser.add_argument("--baud", type=float, default=9600.0,
-                        help="radio baud rate for the boats' airtime pacing (default 9600)")
-    parser.add_argument("--signing-key", default=None, metavar="FILE",
-                        help="fleet MAVLink 2 signing key (oceano keys create): boats accept signed uplink only")
-    parser.add_argument("--signing-key-dir", default=None, metavar="DIR",
-                        help="per-boat keys: boat N uses DIR/N.key (the fleet key, if given, then only for the "
-                             "GCS's beacon and join window)")
-    parser.add_argument("--sign-telemetry", action="store_true",
-                        help="boats also sign their telemetry (needs a key)")
-    parser.add_argument("--signing-max-lead", type=_lead_s, default=None, metavar="S",
-                        help="refuse signed frames dated more than S wall seconds ahead of the boat's clock "
-                             "(default 10; 'none': no bound)")
-    parser.add_argument("--signing-window", type=float, default=None, metavar="S",
-                        help="a new signed stream may start at most S wall seconds in the past (default 10)")
-    parser.add_argument("--summary-out", default=None, metavar="FILE",
-                        help="write the exit counters (per boat: frames, rejections, mission_complete) as JSON")
-    parser.add_argument("--json", action="store_true",
-                        help="print the exit counters as one JSON line on stdout instead of the text summary")
+    parser.add_argument(
+        "--truth-out",
+        default=None,
+        metavar="FILE",
+        help="write the true tracks at exit (.npz, or .jsonl for JSON lines)",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S simulated seconds (default: run until interrupted)",
+    )
+    parser.add_argument(
+        "--standard-only",
+        action="store_true",
+        help="no oceano messages: a stock ArduPilot boat with typical stream rates",
+    )
+    parser.add_argument(
+        "--gcs-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="GCS heartbeat failsafe timeout, simulated seconds (default 5)",
+    )
+    parser.add_argument(
+        "--baud",
+        type=float,
+        default=9600.0,
+        help="radio baud rate for the boats' airtime pacing (default 9600)",
+    )
+    parser.add_argument(
+        "--signing-key",
+        default=None,
+        metavar="FILE",
+        help="fleet MAVLink 2 signing key (oceano keys create): boats accept signed uplink only",
+    )
+    parser.add_argument(
+        "--signing-key-dir",
+        default=None,
+        metavar="DIR",
+        help="per-boat keys: boat N uses DIR/N.key (the fleet key, if given, then only for the "
+        "GCS's beacon and join window)",
+    )
+    parser.add_argument(
+        "--sign-telemetry",
+        action="store_true",
+        help="boats also sign their telemetry (needs a key)",
+    )
+    parser.add_argument(
+        "--signing-max-lead",
+        type=_lead_s,
+        default=None,
+        metavar="S",
+        help="refuse signed frames dated more than S wall seconds ahead of the boat's clock "
+        "(default 10; 'none': no bound)",
+    )
+    parser.add_argument(
+        "--signing-window",
+        type=float,
+        default=None,
+        metavar="S",
+        help="a new signed stream may start at most S wall seconds in the past (default 10)",
+    )
+    parser.add_argument(
+        "--summary-out",
+        default=None,
+        metavar="FILE",
+        help="write the exit counters (per boat: frames, rejections, mission_complete) as JSON",
+    )
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the exit counters as one JSON line on stdout instead of the text summary",
+    )
 
 
 _NO_BOUND = "none"
@@ -104,7 +177,9 @@ def _signing_config(args: argparse.Namespace) -> dict:
     """The VehicleConfig fields the signing options set; unset options keep VehicleConfig's defaults."""
     fields = {}
     if args.signing_max_lead is not None:
-        fields["signing_max_lead_s"] = None if args.signing_max_lead == _NO_BOUND else args.signing_max_lead
+        fields["signing_max_lead_s"] = (
+            None if args.signing_max_lead == _NO_BOUND else args.signing_max_lead
+        )
     if args.signing_window is not None:
         fields["signing_window_s"] = args.signing_window
     return fields
@@ -116,7 +191,9 @@ def _origin(text: str):
     try:
         lat, lon = (float(v) for v in text.split(","))
     except ValueError:
-        raise ValueError(f"--origin {text!r}: expected LAT,LON in degrees, e.g. 57.0525,9.9270") from None
+        raise ValueError(
+            f"--origin {text!r}: expected LAT,LON in degrees, e.g. 57.0525,9.9270"
+        ) from None
     return GeoOrigin(lat, lon)
 
 
@@ -139,8 +216,10 @@ def _keys(args: argparse.Namespace):
             if f.exists():
                 boats[args.sysid_base + k] = load_key_pair(f)
         if not boats and fleet is None:
-            raise ValueError(f"--signing-key-dir {d}: no <sysid>.key file for boats "
-                             f"{args.sysid_base}..{args.sysid_base + args.boats - 1}")
+            raise ValueError(
+                f"--signing-key-dir {d}: no <sysid>.key file for boats "
+                f"{args.sysid_base}..{args.sysid_base + args.boats - 1}"
+            )
     if args.sign_telemetry and fleet is None and not boats:
         raise ValueError("--sign-telemetry: needs --signing-key or --signing-key-dir")
     return fleet, boats
@@ -170,13 +249,13 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from gcs.errors import GcsError
+    from gcs.sitl.vehicle_io import serve
     from planner import PlannerError, bundled_mission_path, load_mission
     from simulator.clock import PacedClock
     from simulator.errors import SimulatorError
+    from simulator.fleet import SimFleet
     from simulator.guidance import GuidanceParams
     from simulator.vehicle import VehicleConfig
-    from gcs.sitl.vehicle_io import serve
-    from simulator.fleet import SimFleet
 
     try:
         mission = load_mission(args.mission) if args.mission else None
@@ -192,14 +271,33 @@ def run(args: argparse.Namespace) -> int:
         # Clients time out in wall seconds; the boat's mission re-requests are simulated
         # seconds, so they are stretched by the speed factor to stay at 1.5 wall seconds.
         fleet_pair, boat_pairs = _keys(args)
-        fleet_key, boat_keys = fleet_pair and fleet_pair[0], {s: kp[0] for s, kp in boat_pairs.items()}
-        config = VehicleConfig(baud=args.baud, standard_only=args.standard_only,
-                               mission_item_timeout_s=1.5 * max(1.0, args.speed), **_signing_config(args))
-        sim = SimFleet(args.boats, origin, mission=mission, sysid_base=args.sysid_base, seed=args.seed,
-                       config=config, guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
-                       datagram=not args.gcs.startswith("serial"), signing_key=fleet_key,
-                       boat_keys=boat_keys, sign_telemetry=args.sign_telemetry, signing_clock=time.time)
-        if fleet_key is not None or boat_keys:  # the previous keys of a rotation under way verify too
+        fleet_key, boat_keys = (
+            fleet_pair and fleet_pair[0],
+            {s: kp[0] for s, kp in boat_pairs.items()},
+        )
+        config = VehicleConfig(
+            baud=args.baud,
+            standard_only=args.standard_only,
+            mission_item_timeout_s=1.5 * max(1.0, args.speed),
+            **_signing_config(args),
+        )
+        sim = SimFleet(
+            args.boats,
+            origin,
+            mission=mission,
+            sysid_base=args.sysid_base,
+            seed=args.seed,
+            config=config,
+            guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
+            datagram=not args.gcs.startswith("serial"),
+            signing_key=fleet_key,
+            boat_keys=boat_keys,
+            sign_telemetry=args.sign_telemetry,
+            signing_clock=time.time,
+        )
+        if (
+            fleet_key is not None or boat_keys
+        ):  # the previous keys of a rotation under way verify too
             print(_rekey(sim, args), file=sys.stderr, flush=True)
     except (PlannerError, SimulatorError, ValueError) as exc:
         print(f"oceano sim: {exc}", file=sys.stderr)
@@ -213,6 +311,7 @@ def run(args: argparse.Namespace) -> int:
                 loop.add_signal_handler(sig, stop.set)
             except (NotImplementedError, RuntimeError, ValueError):
                 pass  # not the main thread, or no signals here: stop by --duration
+
         def reload() -> None:  # SIGHUP: the key files again (oceano keys rotate / retire)
             try:
                 print(_rekey(sim, args), file=sys.stderr, flush=True)
@@ -225,10 +324,18 @@ def run(args: argparse.Namespace) -> int:
 
         def ready(links) -> None:
             for core, (url, addr) in zip(sim.cores, links):
-                print(f"oceano sim: boat {core.sysid} on {url} ({addr})", file=sys.stderr, flush=True)
+                print(
+                    f"oceano sim: boat {core.sysid} on {url} ({addr})", file=sys.stderr, flush=True
+                )
 
-        await serve(sim, args.gcs, PacedClock(args.speed, start_t_s=sim.t_s), stop,
-                    duration_s=args.duration, on_ready=ready)
+        await serve(
+            sim,
+            args.gcs,
+            PacedClock(args.speed, start_t_s=sim.t_s),
+            stop,
+            duration_s=args.duration,
+            on_ready=ready,
+        )
 
     try:
         asyncio.run(main())
@@ -264,8 +371,13 @@ def exit_summary(sim) -> dict:
     its mission is done (:func:`simulator.fleet.mission_complete`, the GCS's test)."""
     from simulator.fleet import mission_complete
 
-    return {"t_s": round(sim.t_s, 3),
-            "boats": [{"sysid": c.sysid, **c.stats, "mission_complete": mission_complete(c)} for c in sim.cores]}
+    return {
+        "t_s": round(sim.t_s, 3),
+        "boats": [
+            {"sysid": c.sysid, **c.stats, "mission_complete": mission_complete(c)}
+            for c in sim.cores
+        ],
+    }
 
 
 def describe(summary: dict, sim) -> str:
@@ -282,9 +394,11 @@ def describe(summary: dict, sim) -> str:
             tr = sim.truth(i)
             err = cross_track_error(tr.x_m, tr.y_m, ref[:, 0], ref[:, 1])
             if err.size:
-                xte = f", cross-track RMS {float(np.sqrt(np.mean(err ** 2))):.2f} m"
+                xte = f", cross-track RMS {float(np.sqrt(np.mean(err**2))):.2f} m"
         rejected = sum(v for k, v in b.items() if k.startswith("rejected_"))
-        lines.append(f"  boat {b['sysid']}: mission {'done' if b['mission_complete'] else 'not done'}{xte}, "
-                     f"frames {b['frames_out']} out / {b['frames_in']} in"
-                     + (f", {rejected} refused" if rejected else ""))
+        lines.append(
+            f"  boat {b['sysid']}: mission {'done' if b['mission_complete'] else 'not done'}{xte}, "
+            f"frames {b['frames_out']} out / {b['frames_in']} in"
+            + (f", {rejected} refused" if rejected else "")
+        )
     return "\n".join(lines)

@@ -64,6 +64,7 @@ def boats_phase(starts_s: Sequence[float], cycle_s: float, spread: float = PHASE
     tight = [ahead[i][ahead[i] <= spread * cycle_s].max() for i in best]
     return float(starts_s[int(best[int(np.argmin(tight))])])
 
+
 T = TypeVar("T")
 
 
@@ -82,13 +83,19 @@ class Channel:
         self.replan_due: float | None = None  # time of the latest reason to replan
         self.last_replan_s = -math.inf
         self.cycles = 0  # cycles run: the join window is offered every few
-        self.released_at: dict[int, float] = {}  # system id -> when its slot was released (listed in windows)
+        self.released_at: dict[
+            int, float
+        ] = {}  # system id -> when its slot was released (listed in windows)
         self.cycle_start_s: float | None = None  # of the cycle :meth:`cycle_due` last started
-        self.listen_until_s: float | None = None  # restored: the boats' phase is listened for until then
+        self.listen_until_s: float | None = (
+            None  # restored: the boats' phase is listened for until then
+        )
         self.phase_s: float | None = None  # restored: a cycle start of the boats' phase, as heard
         self._phases: list[float] = []  # restored: the cycle starts the frames heard in slots imply
         self._phase_heard_s = 0.0  # when the first of them was heard
-        self.phase_adopted: bool | None = None  # restored: whether the boats' phase was taken (None: not restored)
+        self.phase_adopted: bool | None = (
+            None  # restored: whether the boats' phase was taken (None: not restored)
+        )
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:
@@ -226,5 +233,12 @@ class Channel:
         return list(seen.values())
 
 
-__all__ = ["Channel", "MAX_RELEASED_LISTED", "PHASE_LISTEN_CYCLES", "PHASE_SPREAD", "RELEASED_LISTED_S",
-           "REPLAN_MIN_INTERVAL_S", "boats_phase"]
+__all__ = [
+    "MAX_RELEASED_LISTED",
+    "PHASE_LISTEN_CYCLES",
+    "PHASE_SPREAD",
+    "RELEASED_LISTED_S",
+    "REPLAN_MIN_INTERVAL_S",
+    "Channel",
+    "boats_phase",
+]

@@ -35,8 +35,8 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
@@ -46,15 +46,15 @@ from planner.errors import FileRefusedError, PlannerError
 from planner.files import TRUSTED, FileAccess
 
 from ..errors import OperatorFileError
-from ..fusion import FusedState, Fusion, report_interval_s
+from ..fusion import Fusion, report_interval_s
 from ..linkplan import ChannelPlan
 from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
 from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
 from . import downlink, durability, paths, verbs
 from .channel import Channel
-from .keys import FleetKeys
 from .commands import CommandError, validate
+from .keys import FleetKeys
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
@@ -70,13 +70,20 @@ JOIN_GRACE_CYCLES = 10
 class GcsCore(Replanning):
     """Sans-IO GCS: see the module docstring."""
 
-    def __init__(self, config: CoreConfig = CoreConfig(), fusion: Fusion | None = None,
-                 signing_key: bytes | None = None, vessel_keys: Mapping[int, bytes] | None = None,
-                 wall: Callable[[], float] | None = None) -> None:
+    def __init__(
+        self,
+        config: CoreConfig = CoreConfig(),
+        fusion: Fusion | None = None,
+        signing_key: bytes | None = None,
+        vessel_keys: Mapping[int, bytes] | None = None,
+        wall: Callable[[], float] | None = None,
+    ) -> None:
         self.config = config
         self._steps = config.steps  # of every plan the core makes: the telemetry it decodes
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
-        self.fusion = fusion or Fusion(standard_interval_s=report_interval_s(self.standard_rates_hz))
+        self.fusion = fusion or Fusion(
+            standard_interval_s=report_interval_s(self.standard_rates_hz)
+        )
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
         # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),
@@ -94,14 +101,35 @@ class GcsCore(Replanning):
         self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
         self.dirty_channels: set[int] = set()  # networks whose plan or its acknowledgements did
         self._standard_seq: dict[int, int] = {}
-        self.stats = {"frames": 0, "bad_frames": 0, "garbage_bytes": 0, "flood_bytes": 0, "samples": 0, "decode_errors": 0,
-                      "uplink_bytes": 0, "uplink_frames": 0, "beacons": 0, "uplink_failures": 0, "duplicates": 0,
-                      "duplicate_frames": 0, "vessels_forgotten": 0, "commands": 0, "command_errors": 0}
+        self.stats = {
+            "frames": 0,
+            "bad_frames": 0,
+            "garbage_bytes": 0,
+            "flood_bytes": 0,
+            "samples": 0,
+            "decode_errors": 0,
+            "uplink_bytes": 0,
+            "uplink_frames": 0,
+            "beacons": 0,
+            "uplink_failures": 0,
+            "duplicates": 0,
+            "duplicate_frames": 0,
+            "vessels_forgotten": 0,
+            "commands": 0,
+            "command_errors": 0,
+        }
         #: Frames refused before they reached the fleet's picture, by reason: no signature, a
         #: signature of no key we hold, a replay, a timestamp from the future, an unsigned frame
         #: from a vessel that signs, an id outside the roster, system 0 or 255.
-        self.refused = {"unsigned": 0, "bad_signature": 0, "replay": 0, "future": 0, "downgrade": 0,
-                        "not_in_roster": 0, "reserved_sysid": 0}
+        self.refused = {
+            "unsigned": 0,
+            "bad_signature": 0,
+            "replay": 0,
+            "future": 0,
+            "downgrade": 0,
+            "not_in_roster": 0,
+            "reserved_sysid": 0,
+        }
         self.transmitter = GcsTransmitter(self.registry, self.keys, config.timing, self.stats)
         #: Reads the files commands name: trusted until a shell serving operators binds it (gcs.service).
         self.files: FileAccess = TRUSTED
@@ -109,7 +137,9 @@ class GcsCore(Replanning):
         self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
 
     # -------------------------------------------------------------------- links
-    def add_link(self, name: str, datagram: bool = True, network: int = 0, accept_unsigned: bool = False) -> None:
+    def add_link(
+        self, name: str, datagram: bool = True, network: int = 0, accept_unsigned: bool = False
+    ) -> None:
         """A MAVLink link; its system ids are those of ``network`` (see :mod:`gcs.vessel_id`).
 
         When the GCS holds keys, the link's frames must be signed by the sending vessel's own
@@ -117,15 +147,27 @@ class GcsCore(Replanning):
         unsigned frames (stock boats without signing), but never from a vessel that has signed
         before.
         """
-        self._parsers[name] = FrameParser(datagram=datagram, verifier=self.keys.verifier(network, accept_unsigned))
+        self._parsers[name] = FrameParser(
+            datagram=datagram, verifier=self.keys.verifier(network, accept_unsigned)
+        )
         self._link_network[name] = network
 
-    def rekey(self, signing_key: bytes | None, vessel_keys: Mapping[int, bytes] | None = None,
-              previous_key: bytes | None = None, previous_vessel_keys: Mapping[int, bytes] | None = None) -> None:
+    def rekey(
+        self,
+        signing_key: bytes | None,
+        vessel_keys: Mapping[int, bytes] | None = None,
+        previous_key: bytes | None = None,
+        previous_vessel_keys: Mapping[int, bytes] | None = None,
+    ) -> None:
         """Hold new keys while running (a reload after ``oceano keys rotate`` or ``retire``): see
         :meth:`FleetKeys.rekey`, which raises ConfigError when signing would turn on or off."""
-        self.keys.rekey(signing_key, vessel_keys, previous_key, previous_vessel_keys,
-                        [ch.encoder for ch in self.channels.values()])
+        self.keys.rekey(
+            signing_key,
+            vessel_keys,
+            previous_key,
+            previous_vessel_keys,
+            [ch.encoder for ch in self.channels.values()],
+        )
 
     def verifying(self, link: str) -> bool:
         """Whether ``link``'s frames are checked against keys."""
@@ -147,9 +189,15 @@ class GcsCore(Replanning):
         ch = self.channels.get(network)
         if ch is None:
             # Signed on the clock the telemetry is judged by (``wall``; else the host's UTC).
-            ch = self.channels[network] = Channel(network, Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID,
-                                                                   signing_key=self.keys.encoder_key,
-                                                                   clock=self.keys.wall))
+            ch = self.channels[network] = Channel(
+                network,
+                Encoder(
+                    dm.GCS_SYSTEM_ID,
+                    dm.GCS_COMPONENT_ID,
+                    signing_key=self.keys.encoder_key,
+                    clock=self.keys.wall,
+                ),
+            )
         return ch
 
     def parser(self, link: str) -> FrameParser:
@@ -162,7 +210,9 @@ class GcsCore(Replanning):
         """Bytes from a link (one datagram, or a serial read): :meth:`parse`, :meth:`handle`, :meth:`flush`."""
         return self.handle(link, addr, self.parse(link, data, addr, now_s), now_s) + self.flush()
 
-    def parse(self, link: str, data: bytes, addr: object = None, now_s: float | None = None) -> list[Frame]:
+    def parse(
+        self, link: str, data: bytes, addr: object = None, now_s: float | None = None
+    ) -> list[Frame]:
         """The verified frames in ``data``; bad and refused ones are counted (the service logs
         the good ones). With the sender's ``addr`` and ``now_s`` (s), a sender that keeps
         sending refused frames is held to one refusal a datagram (see :class:`FrameParser`)."""
@@ -176,7 +226,9 @@ class GcsCore(Replanning):
                 self.stats["garbage_bytes"] += event.nbytes
             else:
                 self.stats["bad_frames"] += 1
-                if event.kind is BadKind.FLOOD:  # the rest of a datagram past the parser's work bound
+                if (
+                    event.kind is BadKind.FLOOD
+                ):  # the rest of a datagram past the parser's work bound
                     self.stats["flood_bytes"] += event.nbytes
         return frames
 
@@ -201,8 +253,16 @@ class GcsCore(Replanning):
         pending, self._pending = self._pending, {}
         return actions + self._fuse(pending)
 
-    def ingest_samples(self, sysid: int, samples: list[dm.VesselSample], now_s: float, kind: str = "standard",
-                       link: str = "mavsdk", heartbeat: dict | None = None, network: int = 0) -> list[Action]:
+    def ingest_samples(
+        self,
+        sysid: int,
+        samples: list[dm.VesselSample],
+        now_s: float,
+        kind: str = "standard",
+        link: str = "mavsdk",
+        heartbeat: dict | None = None,
+        network: int = 0,
+    ) -> list[Action]:
         """Samples (and heartbeat facts) of a vessel that did not come in oceano frames.
 
         Registers system ``sysid`` of ``network`` (under the pseudo link ``link``) as a frame
@@ -225,7 +285,9 @@ class GcsCore(Replanning):
             v = self.vessels[vid] = Vessel(vid, kind=kind)
         v.kind = kind
         self.fusion.set_kind(vid, kind)
-        for ev in self.registry.seen(vid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind):
+        for ev in self.registry.seen(
+            vid, dm.VESSEL_COMPONENT_ID, seq % 256, link, None, now_s, kind=kind
+        ):
             actions.extend(self._registry_event(ev, now_s))
         if heartbeat:
             v.mode = heartbeat.get("mode", v.mode)
@@ -236,14 +298,23 @@ class GcsCore(Replanning):
             self._pending.setdefault(vid, []).extend(self._boot_clock(v, samples, actions))
         return actions + self._due_replans()  # stock vessels come one at a time: plan now
 
-    def _boot_clock(self, v: Vessel, samples: Sequence[dm.VesselSample], actions: list) -> list[dm.VesselSample]:
+    def _boot_clock(
+        self, v: Vessel, samples: Sequence[dm.VesselSample], actions: list
+    ) -> list[dm.VesselSample]:
         """``samples`` on ``v``'s boot clock unwrapped past 2**32 ms (:func:`dialect.wrap.unwrap_boot_ms`):
         over the wrap (49.7 days) the estimate goes on; a clock that went back (a reboot) restarts it."""
-        times, v.last_boot_ms, rebooted = unwrap_boot_ms([s.time_boot_ms for s in samples], v.last_boot_ms)
+        times, v.last_boot_ms, rebooted = unwrap_boot_ms(
+            [s.time_boot_ms for s in samples], v.last_boot_ms
+        )
         if rebooted:
             self.fusion.reset(v.vid)
-            actions.append(Notice("warning", f"{v.name} clock went back: estimate restarted", v.vid))
-        return [s if s.time_boot_ms == t else dataclasses.replace(s, time_boot_ms=t) for s, t in zip(samples, times)]
+            actions.append(
+                Notice("warning", f"{v.name} clock went back: estimate restarted", v.vid)
+            )
+        return [
+            s if s.time_boot_ms == t else dataclasses.replace(s, time_boot_ms=t)
+            for s, t in zip(samples, times)
+        ]
 
     def _admit(self, link: str, f: Frame) -> int | None:
         """The vessel id of a verified frame, or None (counted) when it may not join the fleet.
@@ -252,7 +323,9 @@ class GcsCore(Replanning):
         does not move the address the vessel's uplink goes to.
         """
         if f.sysid == dm.GCS_SYSTEM_ID or f.sysid == 0:
-            self.refused["reserved_sysid"] += 1  # our own beacon echoed, another GCS, a broadcast id
+            self.refused["reserved_sysid"] += (
+                1  # our own beacon echoed, another GCS, a broadcast id
+            )
             return None
         vid = self._link_network.get(link, 0) * STRIDE + f.sysid  # system ids 1..254 here
         roster = self.config.roster
@@ -267,8 +340,16 @@ class GcsCore(Replanning):
                 return None
         return vid
 
-    def _frame(self, link: str, addr: object, f: Frame, now_s: float, pending: dict, actions: list,
-               nbytes: int = 0) -> None:
+    def _frame(
+        self,
+        link: str,
+        addr: object,
+        f: Frame,
+        now_s: float,
+        pending: dict,
+        actions: list,
+        nbytes: int = 0,
+    ) -> None:
         msg = f.message
         msgid = f.msgid
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mav.MAV_TYPE_GCS and f.sysid != 0:
@@ -287,7 +368,9 @@ class GcsCore(Replanning):
         # Without keys a signature cannot be checked; it still makes the frames longer.
         if f.signed and not v.signs and (f.authenticated or not self.verifying(link)):
             v.signs = True
-            self.channel(v.network).ask_replan(now_s)  # its frames are longer than its slot was planned for
+            self.channel(v.network).ask_replan(
+                now_s
+            )  # its frames are longer than its slot was planned for
         try:
             if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
                 v.mode = msg.custom_mode
@@ -295,16 +378,23 @@ class GcsCore(Replanning):
                 v.system_status = msg.system_status
                 v.mav_type = msg.type
                 self._heartbeat_in_slot(v, now_s)
-            elif msgid in (mav.MAVLINK_MSG_ID_OCEANO_SAMPLE, mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH,
-                           mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY):
-                self.channel(v.network).heard_in_slot(v.sysid, v.plan_id_acked, nbytes, now_s)  # (restored: its phase)
+            elif msgid in (
+                mav.MAVLINK_MSG_ID_OCEANO_SAMPLE,
+                mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH,
+                mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY,
+            ):
+                self.channel(v.network).heard_in_slot(
+                    v.sysid, v.plan_id_acked, nbytes, now_s
+                )  # (restored: its phase)
                 if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
                     value = dm.Telemetry.from_mavlink(msg, self._steps)
                     if downlink.apply_status(v, value, now_s):
                         self.dirty.add(vid)
                 else:
                     value = dm.from_mavlink(msg)
-                samples = value.samples if isinstance(value, (dm.SampleBatch, dm.Telemetry)) else (value,)
+                samples = (
+                    value.samples if isinstance(value, (dm.SampleBatch, dm.Telemetry)) else (value,)
+                )
                 samples = self._boot_clock(v, samples, actions)
                 pending.setdefault(vid, []).extend(samples)
                 if v.ages is None:
@@ -342,8 +432,13 @@ class GcsCore(Replanning):
             elif msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
                 if v.commands is not None and v.commands.on_ack(msg.command, msg.result):
                     if msg.result != mav.MAV_RESULT_ACCEPTED:
-                        actions.append(Notice("warning", f"{v.name} refused command {msg.command}: "
-                                                         f"result {msg.result}", vid))
+                        actions.append(
+                            Notice(
+                                "warning",
+                                f"{v.name} refused command {msg.command}: result {msg.result}",
+                                vid,
+                            )
+                        )
             elif msgid == mav.MAVLINK_MSG_ID_MISSION_ITEM_REACHED:
                 v.reached = max(v.reached, msg.seq)
         except DialectError as exc:
@@ -362,7 +457,10 @@ class GcsCore(Replanning):
         vessels = [self.vessels[s.vid] for s in states]
         for v, state in zip(vessels, states):
             v.fused = state
-        return [Publish("state", v.vid, p) for v, p in zip(vessels, self.payloads.states(vessels, states))]
+        return [
+            Publish("state", v.vid, p)
+            for v, p in zip(vessels, self.payloads.states(vessels, states))
+        ]
 
     def _same_origin(self, o: dm.Origin) -> bool:
         ref = self.config.origin
@@ -393,8 +491,13 @@ class GcsCore(Replanning):
             # Joining: silent until its slot comes, not declared lost meanwhile; restored in its slot
             # (it holds it, and beats if it dropped it), it speaks every cycle: a silence is one.
             held = ch.plan is not None and v.plan_id_acked == ch.plan.plan_id
-            self.registry.hold(ev.vid, -math.inf if held else now_s + JOIN_GRACE_CYCLES * max(
-                self.config.cycle_s, ch.plan.cycle_s if ch.plan else 0))
+            self.registry.hold(
+                ev.vid,
+                -math.inf
+                if held
+                else now_s
+                + JOIN_GRACE_CYCLES * max(self.config.cycle_s, ch.plan.cycle_s if ch.plan else 0),
+            )
             if ch.plan is None or ch.plan.slot_of(v.sysid) is None:
                 # at the next flush or tick: a fleet appearing at once is planned once, not
                 # once per vessel (a thousand replans of 250-vessel networks took a second)
@@ -405,8 +508,12 @@ class GcsCore(Replanning):
         if isinstance(ev, VesselLost):
             # The slot stays reserved for a while: a vessel behind a lossy link comes back, and
             # re-planning the whole channel on every silence would make every vessel re-sync.
-            return [Alive(ev.vid, False),
-                    Notice("warning", f"{describe(ev.vid)} lost: silent for {ev.silent_s:.1f} s", ev.vid)]
+            return [
+                Alive(ev.vid, False),
+                Notice(
+                    "warning", f"{describe(ev.vid)} lost: silent for {ev.silent_s:.1f} s", ev.vid
+                ),
+            ]
         if isinstance(ev, VesselGone):
             return self._forget(ev.vid, ev.silent_s, now_s)
         if isinstance(ev, DuplicateSysid):
@@ -432,8 +539,15 @@ class GcsCore(Replanning):
             if v is not None and ch.plan is not None:
                 ch.ask_replan(now_s)
         self.stats["vessels_forgotten"] += 1
-        return [Forget(vid), Notice("warning", f"{describe(vid)} forgotten: silent for {silent_s:.0f} s "
-                                               f"(retention {self.config.retention_s:g} s)", vid)]
+        return [
+            Forget(vid),
+            Notice(
+                "warning",
+                f"{describe(vid)} forgotten: silent for {silent_s:.0f} s "
+                f"(retention {self.config.retention_s:g} s)",
+                vid,
+            ),
+        ]
 
     def _queue_origin(self, v: Vessel) -> None:
         self.transmitter.queue_origin(v, self.config.origin)
@@ -443,8 +557,13 @@ class GcsCore(Replanning):
         folds the status in, so a vessel in its slot sends none). It gave its slot up after a
         silence of the GCS, or was told its slot was released: its plan goes again."""
         plan = self.channel(v.network).plan
-        if (self.config.encoding != "telemetry" or plan is None or plan.slot_of(v.sysid) is None
-                or v.plan_id_acked != plan.plan_id or now_s - v.plan_acked_s < plan.cycle_s):
+        if (
+            self.config.encoding != "telemetry"
+            or plan is None
+            or plan.slot_of(v.sysid) is None
+            or v.plan_id_acked != plan.plan_id
+            or now_s - v.plan_acked_s < plan.cycle_s
+        ):
             return  # (a HEARTBEAT queued before the plan may follow its acknowledgement)
         v.plan_id_acked, v.plan_acked = None, None
         self.stats["rejoins"] = self.stats.get("rejoins", 0) + 1
@@ -466,7 +585,9 @@ class GcsCore(Replanning):
             self._next_slot_check_s = now_s + SLOT_CHECK_PERIOD_S
             keep = self.config.release_slot_after_s
             for ch in [ch for ch in planned if ch.released(self.registry.vessels, now_s, keep)]:
-                actions.extend(self._replan_pending(now_s, ch.network))  # a vessel silent for long gives its slot back
+                actions.extend(
+                    self._replan_pending(now_s, ch.network)
+                )  # a vessel silent for long gives its slot back
         for ch in planned:
             if ch.cycle_due(now_s):
                 if ch.cycles == 0 and ch.phase_adopted is not None:
@@ -497,13 +618,25 @@ class GcsCore(Replanning):
         # A lost vessel still gets the plan its slot moved to: it may be lost only because it
         # sends in the slot it had (into another vessel's, both unheard), and it can keep to
         # the new one only once it holds it (the 12-boat demo's cascade of lost vessels).
-        vessels = [v for v in (self.vessels.get(vid) for vid in sorted(ch.members))
-                   if v is not None and v.oceano and records[v.vid].heard
-                   and (not records[v.vid].lost or (plan is not None and plan.slot_of(v.sysid) is not None
-                                                    and v.plan_id_acked != plan.plan_id))]
+        vessels = [
+            v
+            for v in (self.vessels.get(vid) for vid in sorted(ch.members))
+            if v is not None
+            and v.oceano
+            and records[v.vid].heard
+            and (
+                not records[v.vid].lost
+                or (
+                    plan is not None
+                    and plan.slot_of(v.sysid) is not None
+                    and v.plan_id_acked != plan.plan_id
+                )
+            )
+        ]
         c = self.config
-        return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(self.join_minislot_s(ch.network),
-                                                                       c.join_every_cycles))
+        return self.transmitter.cycle(
+            now_s, ch, vessels, JoinSettings(self.join_minislot_s(ch.network), c.join_every_cycles)
+        )
 
     # ----------------------------------------------------------------- payloads
     def state_payload(self, v: Vessel) -> dict:
@@ -511,37 +644,57 @@ class GcsCore(Replanning):
         assert v.fused is not None
         return self.payloads.states([v], [v.fused])[0]
 
-    def _state_payloads(self, vessels: list[Vessel], states: list[FusedState]) -> list[dict]:
-        return self.payloads.states(vessels, states)
-
     def link_payload(self, v: Vessel, now_s: float) -> dict:
-        return self.payloads.link(v, self.registry.vessels[v.vid], self.channel(v.network).plan,
-                                  self.fusion.counts(v.vid), now_s)
-
-    def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
-        """WGS-84 (degrees) of a local ENU point, as state payloads place it."""
-        return self.payloads.geodetic(x_m, y_m)
+        return self.payloads.link(
+            v,
+            self.registry.vessels[v.vid],
+            self.channel(v.network).plan,
+            self.fusion.counts(v.vid),
+            now_s,
+        )
 
     # ------------------------------------------------------------------ missions
-    def assign_path(self, vid: int, waypoints_xy_m: np.ndarray, *, closed: bool = False,
-                    limits: VehicleLimits | None = None, spacing_m: float | None = None,
-                    geofence=None) -> list[Action]:
+    def assign_path(
+        self,
+        vid: int,
+        waypoints_xy_m: np.ndarray,
+        *,
+        closed: bool = False,
+        limits: VehicleLimits | None = None,
+        spacing_m: float | None = None,
+        geofence=None,
+    ) -> list[Action]:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
-        v = self._vessel(vid)
-        return self._install(v, *paths.plan_waypoints(v, waypoints_xy_m, self.config, closed=closed, limits=limits,
-                                                      spacing_m=spacing_m, geofence=geofence))
+        v = self.vessel(vid)
+        return self._install(
+            v,
+            *paths.plan_waypoints(
+                v,
+                waypoints_xy_m,
+                self.config,
+                closed=closed,
+                limits=limits,
+                spacing_m=spacing_m,
+                geofence=geofence,
+            ),
+        )
 
-    def assign_mission_file(self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
-                            ) -> list[Action]:
+    def assign_mission_file(
+        self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
+    ) -> list[Action]:
         """Plan a mission file (TOML or GeoJSON) for a vessel, in the fleet's local frame."""
-        v = self._vessel(vid)
+        v = self.vessel(vid)
         try:
-            mission = self.files.loaded("mission", mission_path) or load_mission(mission_path, self.files)
+            mission = self.files.loaded("mission", mission_path) or load_mission(
+                mission_path, self.files
+            )
         except FileRefusedError as exc:
             raise OperatorFileError(str(exc), "assign", "mission") from None
         except (PlannerError, OSError, ValueError) as exc:
             raise CommandError(f"mission {mission_path}: {exc}", "assign", "mission") from exc
-        return self._install(v, *paths.plan_mission(v, mission, mission_path, self.config, offset_m))
+        return self._install(
+            v, *paths.plan_mission(v, mission, mission_path, self.config, offset_m)
+        )
 
     def _install(self, v: Vessel, path, note: str | None = None) -> list[Action]:
         points = paths.wire_points(path)
@@ -549,14 +702,22 @@ class GcsCore(Replanning):
         v.path = mission_type(v.kind).plan(v.sysid, pid, points, self.config.missions)
         self.dirty.add(v.vid)
         v.path_payload = self.payloads.path(v, path, pid, len(points))
-        return [Publish("path", v.vid, v.path_payload),
-                Notice("info", f"{v.name}: path {pid}, {len(points)} sub-waypoints, "
-                               f"{path.length_m:.0f} m" + (f"; {note}" if note else ""), v.vid)]
+        return [
+            Publish("path", v.vid, v.path_payload),
+            Notice(
+                "info",
+                f"{v.name}: path {pid}, {len(points)} sub-waypoints, "
+                f"{path.length_m:.0f} m" + (f"; {note}" if note else ""),
+                v.vid,
+            ),
+        ]
 
     def _new_path_id(self, v: Vessel) -> int:
         """A path id this vessel has never held: the fleet's counter, past the vessel's own."""
         pid = max(self._next_path_id, v.next_path_id)
-        if next_id(pid) == v.next_path_id:  # over the wrap: 65535 is the id it holds, 1 comes after it
+        if (
+            next_id(pid) == v.next_path_id
+        ):  # over the wrap: 65535 is the id it holds, 1 comes after it
             pid = v.next_path_id
         self._next_path_id = v.next_path_id = next_id(pid)
         return pid
@@ -565,9 +726,11 @@ class GcsCore(Replanning):
         """Path ids below ``floor`` may be held by a boat (a previous run's): never hand them out."""
         self._next_path_id = max(self._next_path_id, int(floor))
 
-    def _vessel(self, vid: object) -> Vessel:
+    def vessel(self, vid: object) -> Vessel:
         if not isinstance(vid, int) or isinstance(vid, bool):
-            raise CommandError(f"vessel={vid!r}: expected a vessel id (an integer: the system id on network 0)")
+            raise CommandError(
+                f"vessel={vid!r}: expected a vessel id (an integer: the system id on network 0)"
+            )
         v = self.vessels.get(vid)
         if v is None:
             known = sorted(self.vessels) or "none yet"
@@ -576,7 +739,7 @@ class GcsCore(Replanning):
 
     def start(self, vid: int) -> list[Action]:
         """Arm and switch to AUTO (queued; for a standard vessel, :class:`Drive` actions)."""
-        v = self._vessel(vid)
+        v = self.vessel(vid)
         if not v.oceano:
             return [Drive(vid, "arm"), Drive(vid, "mode", MODE_AUTO)]
         assert v.commands is not None
@@ -585,7 +748,7 @@ class GcsCore(Replanning):
         return []
 
     def set_mode(self, vid: int, mode: int) -> list[Action]:
-        v = self._vessel(vid)
+        v = self.vessel(vid)
         if not v.oceano:
             return [Drive(vid, "mode", mode)]
         assert v.commands is not None
@@ -593,7 +756,9 @@ class GcsCore(Replanning):
         return []
 
     # ----------------------------------------------------------------- commands
-    def command(self, request: dict, now_s: float, files: FileAccess | None = None) -> tuple[dict, list[Action]]:
+    def command(
+        self, request: dict, now_s: float, files: FileAccess | None = None
+    ) -> tuple[dict, list[Action]]:
         """Run an operator command (``{"verb": ..., ...}``); raises :class:`CommandError`.
 
         The request is validated first (:func:`gcs.core.commands.validate`), and every verb plans
@@ -619,16 +784,29 @@ class GcsCore(Replanning):
 
     def status(self, now_s: float, vid: int | None = None) -> dict:
         """The fleet's status (one vessel's with ``vid``): vessels, plans, every counter."""
-        plans = {str(n): {"plan_id": p.plan_id, "cycle_s": p.cycle_s, "rate_hz": p.rate_hz,
-                          "utilisation": round(p.utilisation, 3), "vessels": len(p.slots)}
-                 for n, p in sorted(self.plans.items())}
-        vessels = self.vessels.values() if vid is None else [self._vessel(vid)]
+        plans = {
+            str(n): {
+                "plan_id": p.plan_id,
+                "cycle_s": p.cycle_s,
+                "rate_hz": p.rate_hz,
+                "utilisation": round(p.utilisation, 3),
+                "vessels": len(p.slots),
+            }
+            for n, p in sorted(self.plans.items())
+        }
+        vessels = self.vessels.values() if vid is None else [self.vessel(vid)]
         parsers = {name: p.stats.as_dict() for name, p in self._parsers.items()}
         self.stats["duplicate_frames"] = self.registry.duplicate_frames
-        return {"vessels": [self.vessel_status(v, now_s) for v in vessels], "plan": plans.get("0"), "plans": plans,
-                "stats": dict(self.stats), "refused": dict(self.refused), "links": parsers,
-                "keys": self.keys.summary(self.vessels),
-                "lost_after_s": self.registry.lost_after_s}
+        return {
+            "vessels": [self.vessel_status(v, now_s) for v in vessels],
+            "plan": plans.get("0"),
+            "plans": plans,
+            "stats": dict(self.stats),
+            "refused": dict(self.refused),
+            "links": parsers,
+            "keys": self.keys.summary(self.vessels),
+            "lost_after_s": self.registry.lost_after_s,
+        }
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict:
         """One vessel's entry in :meth:`status`."""
@@ -637,7 +815,9 @@ class GcsCore(Replanning):
     # -------------------------------------------------------------- durability
     def snapshot(self, vids: Iterable[int]) -> list:
         """Durable records of these vessels (see :mod:`gcs.store`)."""
-        return durability.snapshot([self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload)
+        return durability.snapshot(
+            [self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload
+        )
 
     def restore(self, records: Iterable, channels: Iterable = ()) -> list[Action]:
         """Take back what a previous run stored: missions resume where the vessels had got to, each
@@ -648,8 +828,9 @@ class GcsCore(Replanning):
             self.path_id_floor(r.next_path_id)
             actions += durability.restore(v, r, self.config)
         for c in channels:
-            actions += durability.restore_channel(self.channel(c.network), c, self.vessels, self.registry,
-                                                  self.config.origin)
+            actions += durability.restore_channel(
+                self.channel(c.network), c, self.vessels, self.registry, self.config.origin
+            )
         self._follow_cycle()
         return actions
 
@@ -696,4 +877,15 @@ class GcsCore(Replanning):
         return dirty
 
 
-__all__ = ["Action", "Alive", "CoreConfig", "Drive", "Forget", "GcsCore", "Notice", "Publish", "Send", "Vessel"]
+__all__ = [
+    "Action",
+    "Alive",
+    "CoreConfig",
+    "Drive",
+    "Forget",
+    "GcsCore",
+    "Notice",
+    "Publish",
+    "Send",
+    "Vessel",
+]

@@ -36,24 +36,43 @@ class FleetKeys:
     verify telemetry (never sign) until retired.
     """
 
-    def __init__(self, fleet: bytes | None = None, vessels: Mapping[int, bytes] | None = None,
-                 wall: Callable[[], float] | None = None, max_lead_s: float | None = None, *,
-                 previous_fleet: bytes | None = None, previous_vessels: Mapping[int, bytes] | None = None) -> None:
+    def __init__(
+        self,
+        fleet: bytes | None = None,
+        vessels: Mapping[int, bytes] | None = None,
+        wall: Callable[[], float] | None = None,
+        max_lead_s: float | None = None,
+        *,
+        previous_fleet: bytes | None = None,
+        previous_vessels: Mapping[int, bytes] | None = None,
+    ) -> None:
         self.wall = wall
         self.max_lead_s = max_lead_s
         self.update(fleet, vessels, previous_fleet, previous_vessels)
 
-    def update(self, fleet: bytes | None, vessels: Mapping[int, bytes] | None = None,
-               previous_fleet: bytes | None = None, previous_vessels: Mapping[int, bytes] | None = None) -> None:
+    def update(
+        self,
+        fleet: bytes | None,
+        vessels: Mapping[int, bytes] | None = None,
+        previous_fleet: bytes | None = None,
+        previous_vessels: Mapping[int, bytes] | None = None,
+    ) -> None:
         """Hold these keys from now on (a reload); the core re-keys its verifiers after it."""
         self.fleet = fleet
         self.vessels = dict(vessels or {})
-        self.previous_fleet = previous_fleet if fleet is not None and previous_fleet != fleet else None
-        self.previous_vessels = {v: k for v, k in (previous_vessels or {}).items()
-                                 if v in self.vessels and k != self.vessels[v]}
+        self.previous_fleet = (
+            previous_fleet if fleet is not None and previous_fleet != fleet else None
+        )
+        self.previous_vessels = {
+            v: k
+            for v, k in (previous_vessels or {}).items()
+            if v in self.vessels and k != self.vessels[v]
+        }
         self._moved: set[int] = set()  # vessels of the overlap whose telemetry showed the new key
         if not hasattr(self, "_verifiers"):
-            self._verifiers: dict[int, list[SignatureVerifier]] = {}  # network -> its links' verifiers
+            self._verifiers: dict[
+                int, list[SignatureVerifier]
+            ] = {}  # network -> its links' verifiers
 
     @property
     def any(self) -> bool:
@@ -88,7 +107,9 @@ class FleetKeys:
         if vid in self._moved:
             return True
         current = self.vessels.get(vid, self.fleet)
-        if any(v.key_of.get(vid % STRIDE) == current for v in self._verifiers.get(vid // STRIDE, ())):
+        if any(
+            v.key_of.get(vid % STRIDE) == current for v in self._verifiers.get(vid // STRIDE, ())
+        ):
             self._moved.add(vid)
             return True
         return False
@@ -112,13 +133,20 @@ class FleetKeys:
         keys = self.key_map(network)
         if not any(keys.values()):
             return None
-        v = SignatureVerifier(keys, accept_unsigned=accept_unsigned, clock=self.wall, max_lead_s=self.max_lead_s)
+        v = SignatureVerifier(
+            keys, accept_unsigned=accept_unsigned, clock=self.wall, max_lead_s=self.max_lead_s
+        )
         self._verifiers.setdefault(network, []).append(v)
         return v
 
-    def rekey(self, fleet: bytes | None, vessels: Mapping[int, bytes] | None,
-              previous_fleet: bytes | None, previous_vessels: Mapping[int, bytes] | None,
-              encoders: Iterable[Encoder] = ()) -> None:
+    def rekey(
+        self,
+        fleet: bytes | None,
+        vessels: Mapping[int, bytes] | None,
+        previous_fleet: bytes | None,
+        previous_vessels: Mapping[int, bytes] | None,
+        encoders: Iterable[Encoder] = (),
+    ) -> None:
         """:meth:`update`, then re-key every verifier made by :meth:`verifier`, and ``encoders``.
 
         The verifiers keep their streams (a replay refused before is refused after), so nothing
@@ -132,8 +160,10 @@ class FleetKeys:
         from ..errors import ConfigError
 
         if self.any != (fleet is not None or bool(vessels)):
-            raise ConfigError(f"key reload: turning signing {'off' if self.any else 'on'} needs a restart; "
-                              "keys unchanged")
+            raise ConfigError(
+                f"key reload: turning signing {'off' if self.any else 'on'} needs a restart; "
+                "keys unchanged"
+            )
         self.update(fleet, vessels, previous_fleet, previous_vessels)
         for network, verifiers in self._verifiers.items():
             for verifier in verifiers:
@@ -147,11 +177,20 @@ class FleetKeys:
         whose uplink still goes with one (retire once it is empty)."""
         fp = lambda k: None if k is None else fingerprint(k)  # noqa: E731
         old = {self.previous_fleet, *self.previous_vessels.values()} - {None}
-        return {"fleet": fp(self.fleet), "previous_fleet": fp(self.previous_fleet),
-                "vessels": {str(v): fp(k) for v, k in sorted(self.vessels.items())},
-                "previous_vessels": {str(v): fp(k) for v, k in sorted(self.previous_vessels.items())},
-                "previous_key_frames": sum(n for vs in self._verifiers.values() for v in vs
-                                           for k, n in v.accepted_by_key.items() if k in old),
-                "on_previous_key": self.on_previous_key(sorted(vids))}
+        return {
+            "fleet": fp(self.fleet),
+            "previous_fleet": fp(self.previous_fleet),
+            "vessels": {str(v): fp(k) for v, k in sorted(self.vessels.items())},
+            "previous_vessels": {str(v): fp(k) for v, k in sorted(self.previous_vessels.items())},
+            "previous_key_frames": sum(
+                n
+                for vs in self._verifiers.values()
+                for v in vs
+                for k, n in v.accepted_by_key.items()
+                if k in old
+            ),
+            "on_previous_key": self.on_previous_key(sorted(vids)),
+        }
+
 
 __all__ = ["FleetKeys"]

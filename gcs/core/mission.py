@@ -5,7 +5,7 @@ the core's uplink slot); a stock boat flies it as windowed standard missions
 (:class:`gcs.standard.StandardMission`, driven by the MAVSDK shell). The core plans, publishes,
 reports and persists both through :class:`MissionUplink` alone: progress (``current_index``,
 ``held_end``, ``total``, ``finished``, ``path_id``), the counters of status and link payloads, and
-a durable record (:func:`path_record` / ``from_record``). Which one a vessel gets is decided once, by
+a durable record (:func:`path_record`, ``from_record``). Which one a vessel gets is decided once, by
 its kind, in :func:`mission_type`; nothing else asks which one it has, and nothing outside the
 two classes writes their internals.
 """
@@ -62,9 +62,15 @@ class MissionUplink(StoredPath, Protocol):
 
 
 def path_record(mission: MissionUplink, payload: dict) -> PathRecord:
-    """The durable record of ``mission``'s path and progress (``payload``: its ``oceano.path/1``)."""
-    return PathRecord(mission.path_id, mission.points, mission.held_first, mission.held_end, mission.current_index,
-                      payload)
+    """The durable record of ``mission``'s path and progress (``payload``: its path payload)."""
+    return PathRecord(
+        mission.path_id,
+        mission.points,
+        mission.held_first,
+        mission.held_end,
+        mission.current_index,
+        payload,
+    )
 
 
 def mission_type(kind: str) -> type[MissionUplink]:
@@ -72,4 +78,4 @@ def mission_type(kind: str) -> type[MissionUplink]:
     return PathUplink if kind == "oceano" else StandardMission
 
 
-__all__ = ["MissionSettings", "MissionUplink", "UPLINK_COUNTERS", "mission_type", "path_record"]
+__all__ = ["UPLINK_COUNTERS", "MissionSettings", "MissionUplink", "mission_type", "path_record"]

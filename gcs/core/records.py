@@ -22,13 +22,15 @@ __all__ = ["ChannelRecord", "PathRecord", "VesselRecord"]
 
 @dataclass(frozen=True)
 class ChannelRecord:
-    """A network's link plan and the plan id each of its vessels (by system id) acknowledged last."""
+    """A network's link plan and the plan id each of its vessels (by sysid) last acknowledged."""
 
     network: int
     plan: ChannelPlan
     acked: dict[int, int]
     origin_held: tuple[int, ...] = ()  # system ids that acknowledged ``origin``
-    origin: tuple[float, float] | None = None  # the GCS's origin then (latitude, longitude, degrees)
+    origin: tuple[float, float] | None = (
+        None  # the GCS's origin then (latitude, longitude, degrees)
+    )
 
 
 @dataclass(frozen=True)

@@ -30,19 +30,45 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
     fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
     for i, sysid in enumerate(cfg.sysids):
         colour = f"C{i % 10}"
-        for k, path in enumerate(paths.get(sysid, {}).values()):  # every plan, under everything: grey, dashed
-            ax.plot(path["x_m"], path["y_m"], "--", color="0.45", lw=1.0, zorder=1,
-                    label="planned path" if i == 0 and k == 0 else None)
+        for k, path in enumerate(
+            paths.get(sysid, {}).values()
+        ):  # every plan, under everything: grey, dashed
+            ax.plot(
+                path["x_m"],
+                path["y_m"],
+                "--",
+                color="0.45",
+                lw=1.0,
+                zorder=1,
+                label="planned path" if i == 0 and k == 0 else None,
+            )
             xs.append(path["x_m"]), ys.append(path["y_m"])
         if sysid in states:  # estimate: small hollow markers, thinned so the truth shows through
             st = states[sysid]
             step = max(1, len(st["x_m"]) // 120)
-            ax.plot(st["x_m"][::step], st["y_m"][::step], "o", ms=3.5, mfc="none", mew=0.6, color=colour,
-                    alpha=0.8, zorder=2, label=f"boat {sysid}: fused estimate (markers)")
+            ax.plot(
+                st["x_m"][::step],
+                st["y_m"][::step],
+                "o",
+                ms=3.5,
+                mfc="none",
+                mew=0.6,
+                color=colour,
+                alpha=0.8,
+                zorder=2,
+                label=f"boat {sysid}: fused estimate (markers)",
+            )
             xs.append(st["x_m"]), ys.append(st["y_m"])
         if sysid in truth:  # truth: a solid line on top
-            ax.plot(truth[sysid]["x_m"], truth[sysid]["y_m"], "-", color=colour, lw=1.6, zorder=3,
-                    label=f"boat {sysid}: true track (line)")
+            ax.plot(
+                truth[sysid]["x_m"],
+                truth[sysid]["y_m"],
+                "-",
+                color=colour,
+                lw=1.6,
+                zorder=3,
+                label=f"boat {sysid}: true track (line)",
+            )
             xs.append(truth[sysid]["x_m"]), ys.append(truth[sysid]["y_m"])
     if xs:  # tight to the data: the plan and the tracks, not the whole geofence
         x, y = np.concatenate(xs), np.concatenate(ys)
@@ -78,7 +104,9 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
             ax.axvspan(start, end, color="red", alpha=0.15, lw=0)
         ax.set_ylabel(f"boat {sysid} |e| (m)")
         ax.legend(fontsize=7, loc="upper right")
-    axes[-1, 0].set_xlabel("boat time (s); red: samples missing (gaps over 1.5x the boat's own expected interval)")
+    axes[-1, 0].set_xlabel(
+        "boat time (s); red: samples missing (gaps over 1.5x the boat's own expected interval)"
+    )
     fig.suptitle(f"Position error with {cfg.loss:.0%} packet loss (paper §5.5)")
     files.append(cfg.out / "estimation_error.png")
     fig.savefig(files[-1], dpi=120)

@@ -75,18 +75,35 @@ def boat_offset(i: int) -> tuple[float, float]:
     return (0.0, 8.0 * i)
 
 
-def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, std_port: int | None = None) -> Path:
+def _write_gcs_config(
+    cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, std_port: int | None = None
+) -> Path:
     mission = bundled_mission_path()
-    lines = ['fleet = "demo"', 'tlog = "gcs.tlog"', 'states_out = "states.jsonl"', "",
-             "[[link]]", f'url = "udpin:127.0.0.1:{gcs_port}"', ""]
+    lines = [
+        'fleet = "demo"',
+        'tlog = "gcs.tlog"',
+        'states_out = "states.jsonl"',
+        "",
+        "[[link]]",
+        f'url = "udpin:127.0.0.1:{gcs_port}"',
+        "",
+    ]
     if std_port is not None:
         lines += ["[[link]]", f'url = "udpin:127.0.0.1:{std_port}"', 'kind = "standard"', ""]
     lines += [
-             "[zenoh]", 'mode = "router"', f'listen = ["tcp/127.0.0.1:{cfg.zenoh_port}"]', "",
-             "[planner]", f"spacing_m = {cfg.spacing_m}", "",
-             # Processes sped up X times see their wall-clock jitter (ms) X times longer in
-             # simulated time: the slots' guard grows with the speed (5 ms at real time).
-             "[radio]", f"guard_s = {DEMO_GUARD_WALL_S * max(1.0, cfg.speed):.4f}", ""]
+        "[zenoh]",
+        'mode = "router"',
+        f'listen = ["tcp/127.0.0.1:{cfg.zenoh_port}"]',
+        "",
+        "[planner]",
+        f"spacing_m = {cfg.spacing_m}",
+        "",
+        # Processes sped up X times see their wall-clock jitter (ms) X times longer in
+        # simulated time: the slots' guard grows with the speed (5 ms at real time).
+        "[radio]",
+        f"guard_s = {DEMO_GUARD_WALL_S * max(1.0, cfg.speed):.4f}",
+        "",
+    ]
     if mav_out_port is not None:
         lines += ["[mavlink_out]", f'url = "udpout:127.0.0.1:{mav_out_port}"', ""]
     if cfg.survey:
@@ -96,8 +113,14 @@ def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, 
         lines = top + lines + table
     for i in range(0 if cfg.survey else cfg.boats + cfg.standard_boats):
         off = cfg.offsets_m[i] if i < len(cfg.offsets_m) else boat_offset(i)
-        lines += ["[[mission]]", f"sysid = {i + 1}", f"file = {json.dumps(str(mission))}",
-                  f"offset_m = [{off[0]}, {off[1]}]", "start = true", ""]
+        lines += [
+            "[[mission]]",
+            f"sysid = {i + 1}",
+            f"file = {json.dumps(str(mission))}",
+            f"offset_m = [{off[0]}, {off[1]}]",
+            "start = true",
+            "",
+        ]
     path = cfg.out / "gcs.toml"
     path.write_text("\n".join(lines))
     return path
@@ -156,22 +179,41 @@ class Processes:
         log = open(self.out / f"{name}.log", "w") if output != "inherit" else None
         stdout = {"file": log, "pipe": subprocess.PIPE, "inherit": None}[output]
         stderr = subprocess.STDOUT if output == "file" else log
-        proc = subprocess.Popen(args, stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL,
-                                text=output == "pipe", start_new_session=True)
+        proc = subprocess.Popen(
+            args,
+            stdout=stdout,
+            stderr=stderr,
+            stdin=subprocess.DEVNULL,
+            text=output == "pipe",
+            start_new_session=True,
+        )
         self.procs.append((name, proc, log))
         return proc
 
     def check(self) -> None:
         for name, proc, _ in self.procs:
-            if proc.poll() is not None and proc.returncode not in (0, -signal.SIGINT, -signal.SIGTERM):
-                tail = (self.out / f"{name}.log").read_text()[-2000:] if (self.out / f"{name}.log").exists() else ""
+            if proc.poll() is not None and proc.returncode not in (
+                0,
+                -signal.SIGINT,
+                -signal.SIGTERM,
+            ):
+                tail = (
+                    (self.out / f"{name}.log").read_text()[-2000:]
+                    if (self.out / f"{name}.log").exists()
+                    else ""
+                )
                 raise DemoError(f"{name} exited with {proc.returncode}:\n{tail}")
 
-    def stop(self, name: str | None = None, timeout_s: float = 15.0, but: str | None = None) -> None:
+    def stop(
+        self, name: str | None = None, timeout_s: float = 15.0, but: str | None = None
+    ) -> None:
         """SIGINT to ``name`` (None: every process but ``but``, all at once, so that the stop takes
         as long as the slowest rather than their sum), then SIGKILL to any still there after ``timeout_s``."""
-        chosen = [(n, proc, log) for n, proc, log in reversed(self.procs)
-                  if (n == name if name is not None else n != but)]
+        chosen = [
+            (n, proc, log)
+            for n, proc, log in reversed(self.procs)
+            if (n == name if name is not None else n != but)
+        ]
         for _, proc, _ in chosen:
             if proc.poll() is None:
                 try:
@@ -246,13 +288,24 @@ def _last_states(path: Path, offset: int) -> tuple[dict[int, dict], int]:
     return latest, offset
 
 
-def _progress(cfg: DemoConfig, latest: dict[int, dict], table: str | None,
-              survey_coverage: float | None = None) -> DemoProgress:
-    boats = tuple(BoatProgress(s, float(p.get("mission", {}).get("progress") or 0.0),
-                               bool(p.get("mission", {}).get("finished")))
-                  for s, p in sorted(latest.items()))
+def _progress(
+    cfg: DemoConfig,
+    latest: dict[int, dict],
+    table: str | None,
+    survey_coverage: float | None = None,
+) -> DemoProgress:
+    boats = tuple(
+        BoatProgress(
+            s,
+            float(p.get("mission", {}).get("progress") or 0.0),
+            bool(p.get("mission", {}).get("finished")),
+        )
+        for s, p in sorted(latest.items())
+    )
     sim_s = max((float(p["t_s"]) for p in latest.values()), default=0.0)
-    return DemoProgress(sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table, survey_coverage)
+    return DemoProgress(
+        sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table, survey_coverage
+    )
 
 
 #: Wall seconds past the limit (at the speed-up) the run may take before it ends anyway, should
@@ -260,9 +313,12 @@ def _progress(cfg: DemoConfig, latest: dict[int, dict], table: str | None,
 _GRACE_WALL_S = 15.0
 
 
-def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
-             on_progress: Callable[[DemoProgress], None] | None = None,
-             stop: StopRequest | None = None) -> dict:
+def run_demo(
+    cfg: DemoConfig,
+    log: Callable[[str], None] = print,
+    on_progress: Callable[[DemoProgress], None] | None = None,
+    stop: StopRequest | None = None,
+) -> dict:
     """Run the whole demo; return the summary (also written to ``cfg.summary_path``).
 
     Parameters
@@ -283,8 +339,14 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
         Passed on after killing every process: an abort, nothing is written.
     """
     cfg.out.mkdir(parents=True, exist_ok=True)
-    for stale in ("states.jsonl", "gcs.tlog", "truth_std.npz", "link_std.json", "sim_summary.json",
-                  "sim_std_summary.json"):
+    for stale in (
+        "states.jsonl",
+        "gcs.tlog",
+        "truth_std.npz",
+        "link_std.json",
+        "sim_summary.json",
+        "sim_std_summary.json",
+    ):
         (cfg.out / stale).unlink(missing_ok=True)
     stop = stop or StopRequest()
     procs = Processes(cfg.out)
@@ -343,68 +405,190 @@ def _check_port_free(port: int) -> None:
         try:
             s.bind(("127.0.0.1", port))
         except OSError as exc:
-            raise DemoError(f"tcp/127.0.0.1:{port} is in use ({exc.strerror}): another Zenoh router or demo? "
-                            f"choose another port with --zenoh-port N") from None
+            raise DemoError(
+                f"tcp/127.0.0.1:{port} is in use ({exc.strerror}): another Zenoh router or demo? "
+                f"choose another port with --zenoh-port N"
+            ) from None
 
 
-def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest) -> tuple[str, dict[int, dict]]:
+def _run(
+    cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest
+) -> tuple[str, dict[int, dict]]:
     """Start the processes and watch the states until the end; returns how it ended and the last states."""
     gcs_port, boats_port = free_udp_port(), free_udp_port()
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
-    std_gcs_port, std_boats_port = (free_udp_port(), free_udp_port()) if cfg.standard_boats else (None, None)
+    std_gcs_port, std_boats_port = (
+        (free_udp_port(), free_udp_port()) if cfg.standard_boats else (None, None)
+    )
     gcs_toml = _write_gcs_config(cfg, gcs_port, mav_out_port, std_gcs_port)
     n_all = cfg.boats + cfg.standard_boats
     zenoh_ep = f"tcp/127.0.0.1:{cfg.zenoh_port}"
     _check_port_free(cfg.zenoh_port)
-    procs.start("gcs", PY + ["gcs", "--config", str(gcs_toml), "--time-scale", str(cfg.speed),
-                             "--summary-out", str(cfg.out / "gcs_summary.json"), "-v"])
-    procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                              f"udpout:127.0.0.1:{gcs_port}", "--speed", str(cfg.speed), "--loss",
-                              str(cfg.loss), "--seed", str(cfg.seed), "--stats-json",
-                              str(cfg.out / "link.json")])
+    procs.start(
+        "gcs",
+        PY
+        + [
+            "gcs",
+            "--config",
+            str(gcs_toml),
+            "--time-scale",
+            str(cfg.speed),
+            "--summary-out",
+            str(cfg.out / "gcs_summary.json"),
+            "-v",
+        ],
+    )
+    procs.start(
+        "link",
+        PY
+        + [
+            "link",
+            "--boats-side",
+            f"udpin:127.0.0.1:{boats_port}",
+            "--gcs-side",
+            f"udpout:127.0.0.1:{gcs_port}",
+            "--speed",
+            str(cfg.speed),
+            "--loss",
+            str(cfg.loss),
+            "--seed",
+            str(cfg.seed),
+            "--stats-json",
+            str(cfg.out / "link.json"),
+        ],
+    )
     if cfg.standard_boats:
-        procs.start("link_std", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{std_boats_port}", "--gcs-side",
-                                      f"udpout:127.0.0.1:{std_gcs_port}", "--speed", str(cfg.speed),
-                                      "--loss", str(cfg.loss), "--seed", str(cfg.seed + 1), "--stats-json",
-                                      str(cfg.out / "link_std.json"), "--csma"])
+        procs.start(
+            "link_std",
+            PY
+            + [
+                "link",
+                "--boats-side",
+                f"udpin:127.0.0.1:{std_boats_port}",
+                "--gcs-side",
+                f"udpout:127.0.0.1:{std_gcs_port}",
+                "--speed",
+                str(cfg.speed),
+                "--loss",
+                str(cfg.loss),
+                "--seed",
+                str(cfg.seed + 1),
+                "--stats-json",
+                str(cfg.out / "link_std.json"),
+                "--csma",
+            ],
+        )
     time.sleep(0.5)  # the router and the relay bind before the boats talk
     for k in range(cfg.consoles):
-        procs.start(f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"])
+        procs.start(
+            f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"]
+        )
     if cfg.web_port is not None:  # the map console in a browser; another port if that one is taken
         from gcs.web.guard import write_token_file
 
         web = f"127.0.0.1:{cfg.web_port if _tcp_free(cfg.web_port) else free_tcp_port()}"
-        token = write_token_file(cfg.out / "web.token")  # the console's login, readable by this user only
-        procs.start("web", PY + ["web", "--connect", zenoh_ep, "--fleet", "demo", "--listen", web,
-                                 "--mission", str(bundled_mission_path()), "--token-file", str(cfg.out / "web.token")])
+        token = write_token_file(
+            cfg.out / "web.token"
+        )  # the console's login, readable by this user only
+        procs.start(
+            "web",
+            PY
+            + [
+                "web",
+                "--connect",
+                zenoh_ep,
+                "--fleet",
+                "demo",
+                "--listen",
+                web,
+                "--mission",
+                str(bundled_mission_path()),
+                "--token-file",
+                str(cfg.out / "web.token"),
+            ],
+        )
         log(f"web console: http://{web}/?token={token} (open it in a browser)")
     table = None
     if cfg.table_console:
         # Its table comes through a pipe, so that the caller draws it beside the progress.
-        table = _TableReader(procs.start("console", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo"],
-                                         output="pipe"))
+        table = _TableReader(
+            procs.start(
+                "console", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo"], output="pipe"
+            )
+        )
     watch = None
     if cfg.survey:  # the last boat in a process of its own, stopped halfway (gcs.demo.survey)
         from .survey import SurveyWatch
 
         watch = SurveyWatch(cfg, procs, log)
-        procs.start("sim_drop", PY + ["sim", "--boats", "1", "--sysid-base", str(cfg.boats), "--gcs",
-                                      f"udpout:127.0.0.1:{boats_port}", "--speed", str(cfg.speed), "--seed",
-                                      str(cfg.seed + 7), "--duration", str(cfg.duration_s)])
-    procs.start("sim", PY + ["sim", "--boats", str(cfg.boats - (1 if cfg.survey else 0)), "--gcs",
-                             f"udpout:127.0.0.1:{boats_port}",
-                             "--speed", str(cfg.speed), "--seed", str(cfg.seed), "--truth-out",
-                             str(cfg.out / "truth.npz"), "--summary-out", str(cfg.out / "sim_summary.json"),
-                             "--duration", str(cfg.duration_s)])
+        procs.start(
+            "sim_drop",
+            PY
+            + [
+                "sim",
+                "--boats",
+                "1",
+                "--sysid-base",
+                str(cfg.boats),
+                "--gcs",
+                f"udpout:127.0.0.1:{boats_port}",
+                "--speed",
+                str(cfg.speed),
+                "--seed",
+                str(cfg.seed + 7),
+                "--duration",
+                str(cfg.duration_s),
+            ],
+        )
+    procs.start(
+        "sim",
+        PY
+        + [
+            "sim",
+            "--boats",
+            str(cfg.boats - (1 if cfg.survey else 0)),
+            "--gcs",
+            f"udpout:127.0.0.1:{boats_port}",
+            "--speed",
+            str(cfg.speed),
+            "--seed",
+            str(cfg.seed),
+            "--truth-out",
+            str(cfg.out / "truth.npz"),
+            "--summary-out",
+            str(cfg.out / "sim_summary.json"),
+            "--duration",
+            str(cfg.duration_s),
+        ],
+    )
     if cfg.standard_boats:
         # MAVSDK beats at 1 Hz of wall time: the boat's GCS failsafe must allow for the speed-up.
-        procs.start("sim_std", PY + ["sim", "--standard-only", "--boats", str(cfg.standard_boats),
-                                     "--sysid-base", str(cfg.boats + 1), "--gcs",
-                                     f"udpout:127.0.0.1:{std_boats_port}", "--speed", str(cfg.speed),
-                                     "--seed", str(cfg.seed + 1), "--gcs-timeout", str(max(5.0, 6 * cfg.speed)),
-                                     "--truth-out", str(cfg.out / "truth_std.npz"),
-                                     "--summary-out", str(cfg.out / "sim_std_summary.json"),
-                                     "--duration", str(cfg.duration_s)])
+        procs.start(
+            "sim_std",
+            PY
+            + [
+                "sim",
+                "--standard-only",
+                "--boats",
+                str(cfg.standard_boats),
+                "--sysid-base",
+                str(cfg.boats + 1),
+                "--gcs",
+                f"udpout:127.0.0.1:{std_boats_port}",
+                "--speed",
+                str(cfg.speed),
+                "--seed",
+                str(cfg.seed + 1),
+                "--gcs-timeout",
+                str(max(5.0, 6 * cfg.speed)),
+                "--truth-out",
+                str(cfg.out / "truth_std.npz"),
+                "--summary-out",
+                str(cfg.out / "sim_std_summary.json"),
+                "--duration",
+                str(cfg.duration_s),
+            ],
+        )
     t_sim0 = time.monotonic()
     wall_limit_s = cfg.duration_s / cfg.speed + _GRACE_WALL_S
     offset = 0
@@ -414,28 +598,39 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest)
         procs.check()
         new, offset = _last_states(cfg.out / "states.jsonl", offset)
         latest.update(new)
-        progress = _progress(cfg, latest, table.latest if table else None,
-                             None if watch is None else watch.coverage)
+        progress = _progress(
+            cfg, latest, table.latest if table else None, None if watch is None else watch.coverage
+        )
         if on_progress is not None:
             on_progress(progress)
         sim_t = progress.simulated_s
         if cfg.late_console and not late_done and sim_t > 60 and len(latest) == n_all:
             late_done = True
             with open(cfg.out / "late_console.txt", "w") as f:
-                subprocess.run(PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--once", "--json"],
-                               stdout=f, stderr=subprocess.STDOUT, timeout=30)
+                subprocess.run(
+                    PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--once", "--json"],
+                    stdout=f,
+                    stderr=subprocess.STDOUT,
+                    timeout=30,
+                )
         if watch is not None and watch.poll():
             log(f"survey complete after {sim_t:.0f} simulated s")
             return "finished", latest
         if watch is None and len(progress.boats) == n_all and progress.finished == n_all:
-            log(f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s")
+            log(
+                f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s"
+            )
             return "finished", latest
         if stop.is_set():
-            log(f"{stop.how} after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
-                f"({'Ctrl-C' if stop.how == 'interrupted' else 'the same signal'} again aborts)")
+            log(
+                f"{stop.how} after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
+                f"({'Ctrl-C' if stop.how == 'interrupted' else 'the same signal'} again aborts)"
+            )
             return stop.how, latest
         if procs.exited("sim", "sim_std") or time.monotonic() - t_sim0 > wall_limit_s:
-            log(f"time ran out ({cfg.duration_s:g} simulated s); "
-                f"{progress.finished} of {n_all} boats finished")
+            log(
+                f"time ran out ({cfg.duration_s:g} simulated s); "
+                f"{progress.finished} of {n_all} boats finished"
+            )
             return "time", latest
         stop.wait(0.5)

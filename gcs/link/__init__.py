@@ -9,8 +9,26 @@ transports, and with them asyncio and sockets): a shell opens the link and hands
 the package faces every import runs).
 """
 
-from gcs.link.transports import Link, SerialLink, TcpLink, TransportError, UdpLink, is_datagram, open_link
+from gcs.link.transports import (
+    Link,
+    SerialLink,
+    TcpLink,
+    TransportError,
+    UdpLink,
+    is_datagram,
+    open_link,
+)
 from gcs.link.urls import LinkUrl, LinkUrlError, parse_url
 
-__all__ = ["Link", "LinkUrl", "LinkUrlError", "SerialLink", "TcpLink", "TransportError", "UdpLink",
-           "is_datagram", "open_link", "parse_url"]
+__all__ = [
+    "Link",
+    "LinkUrl",
+    "LinkUrlError",
+    "SerialLink",
+    "TcpLink",
+    "TransportError",
+    "UdpLink",
+    "is_datagram",
+    "open_link",
+    "parse_url",
+]

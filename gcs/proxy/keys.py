@@ -23,8 +23,12 @@ from ..errors import ConfigError
 from .signing import ProxySigning
 
 
-def proxy_signings(config: GcsConfig, fleet_key: bytes | None, vessel_keys: Mapping[int, bytes],
-                   wall: Callable[[], float]) -> list[ProxySigning | None]:
+def proxy_signings(
+    config: GcsConfig,
+    fleet_key: bytes | None,
+    vessel_keys: Mapping[int, bytes],
+    wall: Callable[[], float],
+) -> list[ProxySigning | None]:
     """The signing of each of ``config.mavlink_outs`` (None: an endpoint of a GCS without keys).
 
     ``fleet_key`` and ``vessel_keys`` are the keys the GCS loaded (``signing_key``,
@@ -45,21 +49,28 @@ def proxy_signings(config: GcsConfig, fleet_key: bytes | None, vessel_keys: Mapp
                 raise ConfigError(
                     f"{where} ({out.url}): the GCS signs its links (signing_key / signing_key_dir) but this "
                     f"MAVLink out has no signing_key: give the operators their own key (oceano keys create "
-                    f"operators.key; [mavlink_out] signing_key or --mavlink-out-key)")
+                    f"operators.key; [mavlink_out] signing_key or --mavlink-out-key)"
+                )
             out_signings.append(None)
             continue
         name = Path(out.signing_key).name
         try:
             key = load_key(out.signing_key)
         except SigningKeyError as exc:
-            raise ConfigError(f"{where}.signing_key = {name}: {_no_dirs(exc, out.signing_key)}") from None
+            raise ConfigError(
+                f"{where}.signing_key = {name}: {_no_dirs(exc, out.signing_key)}"
+            ) from None
         if key == fleet_key:
-            raise ConfigError(f"{where}.signing_key = {name} is the fleet key (signing_key = "
-                              f"{Path(config.signing_key or '').name}): the operators' key must be their own")
+            raise ConfigError(
+                f"{where}.signing_key = {name} is the fleet key (signing_key = "
+                f"{Path(config.signing_key or '').name}): the operators' key must be their own"
+            )
         for vid, boat_key in sorted(vessel_keys.items()):
             if key == boat_key:
-                raise ConfigError(f"{where}.signing_key = {name} is boat {vid}'s key (signing_key_dir: "
-                                  f"{vid}.key): the operators' key must be their own")
+                raise ConfigError(
+                    f"{where}.signing_key = {name} is boat {vid}'s key (signing_key_dir: "
+                    f"{vid}.key): the operators' key must be their own"
+                )
         out_signings.append(ProxySigning(key, out.read_only_unsigned, wall))
     return out_signings
 

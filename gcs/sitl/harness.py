@@ -21,10 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gcs.core import Publish, Send
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-
-from gcs.core import Publish, Send
 
 
 @dataclass
@@ -46,8 +45,14 @@ class Harness:
     frames go on the channel, and what the channel delivers is handed to the other side.
     """
 
-    def __init__(self, gcs_core, sim: SimFleet, radio: RadioChannel | None = None, dt_s: float = 0.005,
-                 keep_states: bool = True) -> None:
+    def __init__(
+        self,
+        gcs_core,
+        sim: SimFleet,
+        radio: RadioChannel | None = None,
+        dt_s: float = 0.005,
+        keep_states: bool = True,
+    ) -> None:
         self.gcs = gcs_core
         self.sim = sim
         self.radio = radio or RadioChannel(RadioParams())
@@ -68,8 +73,14 @@ class Harness:
         #: Frames each further GCS core sent, by its index in :attr:`others`.
         self.others_uplink: list[int] = []
 
-    def inject(self, data: bytes, at_s: float | None = None, *, via_radio: bool = True,
-               station: object = "attacker") -> None:
+    def inject(
+        self,
+        data: bytes,
+        at_s: float | None = None,
+        *,
+        via_radio: bool = True,
+        station: object = "attacker",
+    ) -> None:
         """Have ``station`` transmit ``data`` to the boats at ``at_s`` (default: the next step).
 
         With ``via_radio`` the frame goes on the channel (airtime, loss, collisions); without,
@@ -154,4 +165,6 @@ def truth_at(sim: SimFleet, i: int, t_s: np.ndarray) -> tuple[np.ndarray, np.nda
     log = sim.truth(i)
     core = sim.cores[i]
     tt = log.t_s - core.boot_s
-    return np.interp(t_s, tt, log.x_m - core._offset[0]), np.interp(t_s, tt, log.y_m - core._offset[1])
+    return np.interp(t_s, tt, log.x_m - core.frame.offset[0]), np.interp(
+        t_s, tt, log.y_m - core.frame.offset[1]
+    )

@@ -12,12 +12,11 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable
 
+from gcs.link.transports import Link, SerialLink, open_link
+from gcs.link.urls import parse_url
 from simulator.clock import PacedClock
 from simulator.fleet import SimFleet, drive
 from simulator.vehicle import VehicleCore
-
-from gcs.link.transports import Link, SerialLink, open_link
-from gcs.link.urls import parse_url
 
 
 def _link_urls(gcs_url: str, n: int) -> list[str]:
@@ -44,10 +43,16 @@ class _BoatLink:
         return self.link.send(data)
 
 
-async def serve(sim: SimFleet, gcs_url: str, clock: PacedClock, stop: asyncio.Event, *,
-                duration_s: float | None = None,
-                on_ready: Callable[[list[tuple[str, object]]], None] | None = None,
-                max_wait_wall_s: float = 0.01) -> None:
+async def serve(
+    sim: SimFleet,
+    gcs_url: str,
+    clock: PacedClock,
+    stop: asyncio.Event,
+    *,
+    duration_s: float | None = None,
+    on_ready: Callable[[list[tuple[str, object]]], None] | None = None,
+    max_wait_wall_s: float = 0.01,
+) -> None:
     """Run ``sim`` against a GCS until ``stop`` is set (or ``duration_s`` of simulated time).
 
     Parameters
@@ -74,6 +79,7 @@ async def serve(sim: SimFleet, gcs_url: str, clock: PacedClock, stop: asyncio.Ev
     links: list[Link] = []
     try:
         if len(urls) == 1 and len(sim.cores) > 1:
+
             def on_shared(data: bytes, addr: object) -> None:
                 now = clock.now()
                 for core in sim.cores:
@@ -83,6 +89,7 @@ async def serve(sim: SimFleet, gcs_url: str, clock: PacedClock, stop: asyncio.Ev
             links = [link] * len(sim.cores)
         else:
             for core, url in zip(sim.cores, urls):
+
                 def on_data(data: bytes, addr: object, core: VehicleCore = core) -> None:
                     core.receive(data, clock.now())
 
@@ -90,10 +97,18 @@ async def serve(sim: SimFleet, gcs_url: str, clock: PacedClock, stop: asyncio.Ev
         if on_ready is not None:
             ready = []
             for url, link in zip(urls * len(sim.cores) if len(urls) == 1 else urls, links):
-                ready.append((url, link.url.device if isinstance(link, SerialLink) else link.local_address))
+                ready.append(
+                    (url, link.url.device if isinstance(link, SerialLink) else link.local_address)
+                )
             on_ready(ready)
-        await drive(sim, [_BoatLink(link) for link in links], clock, stop, duration_s=duration_s,
-                    max_wait_wall_s=max_wait_wall_s)
+        await drive(
+            sim,
+            [_BoatLink(link) for link in links],
+            clock,
+            stop,
+            duration_s=duration_s,
+            max_wait_wall_s=max_wait_wall_s,
+        )
     finally:
         for link in dict.fromkeys(links):
             link.close()

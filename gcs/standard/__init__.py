@@ -12,5 +12,12 @@ from .errors import StandardError, StandardTimeout
 from .mission import MissionWindow, StandardMission, decimate, mission_items
 from .samples import SampleBuilder
 
-__all__ = ["MissionWindow", "SampleBuilder", "StandardError", "StandardMission", "StandardTimeout", "decimate",
-           "mission_items"]
+__all__ = [
+    "MissionWindow",
+    "SampleBuilder",
+    "StandardError",
+    "StandardMission",
+    "StandardTimeout",
+    "decimate",
+    "mission_items",
+]

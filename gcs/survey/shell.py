@@ -28,12 +28,24 @@ PERSIST_PERIOD_S = 2.0
 class SurveyShell:
     """See the module docstring. ``config`` is a :class:`gcs.config.SurveyConfig`."""
 
-    def __init__(self, core, config, store=None, bus=None,
-                 execute: Callable[[list], None] = lambda actions: None,
-                 fault: Callable[[str, BaseException], None] = lambda where, exc: None) -> None:
+    def __init__(
+        self,
+        core,
+        config,
+        store=None,
+        bus=None,
+        execute: Callable[[list], None] = lambda actions: None,
+        fault: Callable[[str, BaseException], None] = lambda where, exc: None,
+    ) -> None:
         self.config = config
-        self.desk = SurveyDesk(core, DeskConfig(policy=config.policy, update_period_s=config.update_period_s,
-                                                reallocate_after_s=config.reallocate_after_s))
+        self.desk = SurveyDesk(
+            core,
+            DeskConfig(
+                policy=config.policy,
+                update_period_s=config.update_period_s,
+                reallocate_after_s=config.reallocate_after_s,
+            ),
+        )
         core.verb_handlers["survey"] = self.desk.command
         self.core = core
         self.store = store
@@ -62,8 +74,11 @@ class SurveyShell:
         if self.config.area and self.config.id in self.desk.surveys:
             self.started = True
         if books:
-            log.info("resumed %d survey(s): %s", len(books), ", ".join(
-                f"{b.survey_id} {100 * b.coverage():.1f} % covered" for b in books))
+            log.info(
+                "resumed %d survey(s): %s",
+                len(books),
+                ", ".join(f"{b.survey_id} {100 * b.coverage():.1f} % covered" for b in books),
+            )
 
     def observe(self, actions: list, now_s: float) -> None:
         for a in actions:
@@ -71,26 +86,37 @@ class SurveyShell:
 
     def tick(self, now_s: float) -> None:
         """Start the configured survey when it can, update, publish, persist."""
-        if not self.started and all(self.desk._position(v) is not None for v in self.config.vessels):
+        if not self.started and all(self.desk.position(v) is not None for v in self.config.vessels):
             self.started = True
-            request = {"verb": "survey", "id": self.config.id, "area": self.config.area,
-                       "vessels": list(self.config.vessels), "swath_m": self.config.swath_m,
-                       "overlap": self.config.overlap}
+            request = {
+                "verb": "survey",
+                "id": self.config.id,
+                "area": self.config.area,
+                "vessels": list(self.config.vessels),
+                "swath_m": self.config.swath_m,
+                "overlap": self.config.overlap,
+            }
             if self.config.line_heading_deg is not None:
                 request["line_heading_deg"] = self.config.line_heading_deg
             try:
-                _, actions = self.core.command(request, now_s, files=TRUSTED)  # the config's own: trusted
+                _, actions = self.core.command(
+                    request, now_s, files=TRUSTED
+                )  # the config's own: trusted
                 self._execute(actions)
             except CommandError as exc:
                 log.error("configured survey %r: %s", self.config.id, exc)
-        for sid in list(self._resume):  # a resumed survey whose boats lost their routes: share again
+        for sid in list(
+            self._resume
+        ):  # a resumed survey whose boats lost their routes: share again
             book = self.desk.surveys[sid]
-            if not all(self.desk._position(v) is not None for v in book.boats):
+            if not all(self.desk.position(v) is not None for v in book.boats):
                 continue  # once they are heard
             self._resume.discard(sid)
             if book.boats and not all(self.core.has_mission(v) for v in book.boats):
                 try:
-                    _, actions = self.core.command({"verb": "survey", "action": "reallocate", "id": sid}, now_s)
+                    _, actions = self.core.command(
+                        {"verb": "survey", "action": "reallocate", "id": sid}, now_s
+                    )
                     self._execute(actions)
                 except CommandError as exc:
                     log.warning("survey %r: cannot resume: %s", sid, exc)

@@ -70,8 +70,14 @@ class WebFeed:
         otherwise flood the operator with alerts. The table shows ``lost`` at once.
     """
 
-    def __init__(self, fleet: str, fence=None, stale_after_s: float = 5.0,
-                 matching: dict[str, bool] | None = None, lost_alert_after_s: float = 2.0) -> None:
+    def __init__(
+        self,
+        fleet: str,
+        fence=None,
+        stale_after_s: float = 5.0,
+        matching: dict[str, bool] | None = None,
+        lost_alert_after_s: float = 2.0,
+    ) -> None:
         self.view = FleetView(fleet, stale_after_s=stale_after_s)
         self.console = ConsoleFeed(self.view, json_lines=False, matching=matching or {})
         self.fence = fence
@@ -100,9 +106,18 @@ class WebFeed:
         applied = self.view.applied
         reaction = self.console.handle(event, now_s)
         out: list[Message] = self.tick(now_s)
-        if isinstance(event, Received) and self.view.applied != applied and parse_survey_key(event.key):
+        if (
+            isinstance(event, Received)
+            and self.view.applied != applied
+            and parse_survey_key(event.key)
+        ):
             _, sid, kind = parse_survey_key(event.key)  # applied: so a survey key of this fleet
-            out.append((("survey", sid, kind), {"t": "survey", "id": sid, "k": kind, "d": self.view.surveys[sid][kind]}))
+            out.append(
+                (
+                    ("survey", sid, kind),
+                    {"t": "survey", "id": sid, "k": kind, "d": self.view.surveys[sid][kind]},
+                )
+            )
         elif isinstance(event, Received) and self.view.applied != applied:
             _, vid, kind = parse_vessel_key(event.key)  # applied: so a vessel key of this fleet
             view = self.view.vessels[vid]
@@ -116,20 +131,36 @@ class WebFeed:
         elif isinstance(event, GcsPresence):
             for text in reaction.notes:
                 if text.startswith("oceano console: network "):
-                    out.append(self.alert("warn" if "no GCS owns" in text else "info",
-                                          "GCS: " + text.removeprefix("oceano console: "), now_s))
+                    out.append(
+                        self.alert(
+                            "warn" if "no GCS owns" in text else "info",
+                            "GCS: " + text.removeprefix("oceano console: "),
+                            now_s,
+                        )
+                    )
             out.append((("owners",), self.owners()))
         elif isinstance(event, VesselPresence):
             parsed = parse_vessel_key(event.key)
             if parsed is not None and parsed[1] in self.view.vessels:
                 vid = parsed[1]
-                out.append((("alive", vid), {"t": "alive", "v": vid, "alive": self.view.vessels[vid].alive}))
-                out += self._lost_changed(vid, not event.alive, "its liveliness token was withdrawn", now_s)
+                out.append(
+                    (
+                        ("alive", vid),
+                        {"t": "alive", "v": vid, "alive": self.view.vessels[vid].alive},
+                    )
+                )
+                out += self._lost_changed(
+                    vid, not event.alive, "its liveliness token was withdrawn", now_s
+                )
         return out, reaction.ask
 
     def owners(self) -> dict:
         """The ``owners`` message: each network's owning GCS now (by name)."""
-        return {"t": "owners", "stride": STRIDE, "owners": {str(n): c.name for n, c in sorted(self.view.owned.items())}}
+        return {
+            "t": "owners",
+            "stride": STRIDE,
+            "owners": {str(n): c.name for n, c in sorted(self.view.owned.items())},
+        }
 
     def set_access(self, can_command: bool, now_s: float) -> list[Message]:
         """Whether this server's account reaches the ``command`` queryable (the ACL says so).
@@ -139,10 +170,18 @@ class WebFeed:
         was, self.can_command = self.can_command, bool(can_command)
         out: list[Message] = [(("access",), {"t": "access", "command": self.can_command})]
         if was and not self.can_command:
-            out.append(self.alert("warn", "the GCS's command queryable is gone (GCS stopped, or its router "
-                                  "unreachable): commands are off", now_s))
+            out.append(
+                self.alert(
+                    "warn",
+                    "the GCS's command queryable is gone (GCS stopped, or its router "
+                    "unreachable): commands are off",
+                    now_s,
+                )
+            )
         elif self._had_access and self.can_command and not was:
-            out.append(self.alert("info", "the GCS's command queryable is back: commands are on", now_s))
+            out.append(
+                self.alert("info", "the GCS's command queryable is back: commands are on", now_s)
+            )
         self._had_access = self._had_access or self.can_command
         return out
 
@@ -154,7 +193,11 @@ class WebFeed:
 
     def snapshot(self) -> list[dict]:
         """Every message a browser needs on (re)connecting: access, recent alerts, each vessel, each survey."""
-        out: list[dict] = [{"t": "access", "command": self.can_command}, self.owners(), *self.alerts]
+        out: list[dict] = [
+            {"t": "access", "command": self.can_command},
+            self.owners(),
+            *self.alerts,
+        ]
         for vid in sorted(self.view.vessels):
             view = self.view.vessels[vid]
             if view.alive is not None:
@@ -191,8 +234,14 @@ class WebFeed:
         inside = bool(shapely.contains_xy(self.fence, x, y))
         if not inside and vid not in self._outside:
             self._outside.add(vid)
-            return [self.alert("warn", f"vessel {vid} is outside the geofence at x {x:.1f} m, y {y:.1f} m",
-                               now_s, vid)]
+            return [
+                self.alert(
+                    "warn",
+                    f"vessel {vid} is outside the geofence at x {x:.1f} m, y {y:.1f} m",
+                    now_s,
+                    vid,
+                )
+            ]
         if inside and vid in self._outside:
             self._outside.discard(vid)
             return [self.alert("info", f"vessel {vid} is back inside the geofence", now_s, vid)]
@@ -206,12 +255,18 @@ class WebFeed:
 
     def tick(self, now_s: float) -> list[Message]:
         """The lost alerts now due (call it about twice a second when no event comes)."""
-        due = [vid for vid, (since, _) in self._lost_pending.items() if now_s - since >= self.lost_alert_after_s]
+        due = [
+            vid
+            for vid, (since, _) in self._lost_pending.items()
+            if now_s - since >= self.lost_alert_after_s
+        ]
         out = []
         for vid in due:
             since, why = self._lost_pending.pop(vid)
             self._lost.add(vid)
-            out.append(self.alert("warn", f"vessel {vid} lost since {utc_text(since)}: {why}", now_s, vid))
+            out.append(
+                self.alert("warn", f"vessel {vid} lost since {utc_text(since)}: {why}", now_s, vid)
+            )
         return out
 
     def _lost_changed(self, vid: int, lost: bool, why: str, now_s: float) -> list[Message]:

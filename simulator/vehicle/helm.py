@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from planner import PlannerError, VehicleLimits, plan_path
 from simulator.errors import WindowError
@@ -61,8 +61,9 @@ class VehicleGuidance:
     def progress(self):
         return self.follower.progress
 
-    def update(self, t_s: float, position_m: np.ndarray, velocity_mps: np.ndarray,
-               heading_rad: float) -> GuidanceOutput:
+    def update(
+        self, t_s: float, position_m: np.ndarray, velocity_mps: np.ndarray, heading_rad: float
+    ) -> GuidanceOutput:
         """Same contract as :meth:`PathFollower.update`."""
         out = self.follower.update(t_s, position_m, velocity_mps, heading_rad)
         if not self.armed or self.mode in MANUAL_MODES:
@@ -78,8 +79,13 @@ class VehicleGuidance:
                 self.speed_override = None
             elif out.mode is Mode.FOLLOW and self.cruise_mps > 0:
                 scale = speed / self.cruise_mps
-                return GuidanceOutput(out.speed_mps * scale, out.heading_rad,
-                                      out.yaw_rate_radps * scale, out.cross_track_m, out.mode)
+                return GuidanceOutput(
+                    out.speed_mps * scale,
+                    out.heading_rad,
+                    out.yaw_rate_radps * scale,
+                    out.cross_track_m,
+                    out.mode,
+                )
         return out
 
 
@@ -134,8 +140,16 @@ class Helm:
         ``notify(text, severity)`` says why a mission cannot be planned (a STATUSTEXT).
     """
 
-    def __init__(self, follower: PathFollower, missions: MissionServer, tx: Transmitter, where: Whereabouts,
-                 frame: ReportedFrame, config: VehicleConfig, notify: Callable[[str, int], None]) -> None:
+    def __init__(
+        self,
+        follower: PathFollower,
+        missions: MissionServer,
+        tx: Transmitter,
+        where: Whereabouts,
+        frame: ReportedFrame,
+        config: VehicleConfig,
+        notify: Callable[[str, int], None],
+    ) -> None:
         self.follower = follower
         self.guidance = VehicleGuidance(follower)
         self.missions = missions
@@ -190,7 +204,11 @@ class Helm:
             self.following = None  # a guided goto ends when the mode leaves GUIDED
         if mode == RoverMode.AUTO and old != RoverMode.AUTO:
             self.guidance_hold = False
-            if self.following is None and len(self.missions.items) > 1 and not self.mission_complete:
+            if (
+                self.following is None
+                and len(self.missions.items) > 1
+                and not self.mission_complete
+            ):
                 self.start_mission(None)
                 return
         self.sync()
@@ -201,8 +219,10 @@ class Helm:
         s = self.where.state
         target: FollowerTarget
         guided = self.following is Following.GUIDED
-        if not self.guidance_hold and ((g.mode == RoverMode.AUTO and self.following is not None and not guided)
-                                       or (g.mode == RoverMode.GUIDED and guided)):
+        if not self.guidance_hold and (
+            (g.mode == RoverMode.AUTO and self.following is not None and not guided)
+            or (g.mode == RoverMode.GUIDED and guided)
+        ):
             target = FOLLOW
         elif g.mode in RETURN_MODES:
             target = ReturnHome(self.where.home)
@@ -239,8 +259,17 @@ class Helm:
         self.guidance.speed_override = speed_override
         self.sync()
 
-    def follow_window(self, path_id: int, first_index: int, x_m: np.ndarray, y_m: np.ndarray,
-                      speed_mps: np.ndarray, *, new: bool, last: bool) -> bool:
+    def follow_window(
+        self,
+        path_id: int,
+        first_index: int,
+        x_m: np.ndarray,
+        y_m: np.ndarray,
+        speed_mps: np.ndarray,
+        *,
+        new: bool,
+        last: bool,
+    ) -> bool:
         """Load an oceano path window (physics frame); False when the follower refuses it."""
         if new:
             self.follower.path_id = None  # drop whatever is held, even under the same id
@@ -303,8 +332,13 @@ class Helm:
         return True
 
     def mission_current_message(self) -> mav.MAVLink_mission_current_message:
-        return mission_current_message(len(self.missions.items), self.mission_current, self.mission_complete,
-                                       self._mission is not None, self.guidance.mode)
+        return mission_current_message(
+            len(self.missions.items),
+            self.mission_current,
+            self.mission_complete,
+            self._mission is not None,
+            self.guidance.mode,
+        )
 
     def start_mission(self, first_seq: int | None) -> bool:
         """Plan the mission from ``first_seq`` (default: the current item) and follow it in AUTO.
@@ -378,14 +412,23 @@ class Helm:
             self.sync()
             return True
         try:
-            path = plan_path(np.vstack([here, goal]), limits=self.limits, spacing_m=self.config.spacing_m)
+            path = plan_path(
+                np.vstack([here, goal]), limits=self.limits, spacing_m=self.config.spacing_m
+            )
         except PlannerError as exc:
             self.notify(f"goto not planned: {exc}"[:50], mav.MAV_SEVERITY_ERROR)
             return False
         px, py = np.asarray(path.x_m, float), np.asarray(path.y_m, float)
         self.follower.path_id = None
-        self.follower.load_window(MISSION_PATH_ID, 0, px, py, np.asarray(path.speed_mps, float),
-                                  np.asarray(path.heading_rad, float), np.asarray(path.curvature_1pm, float))
+        self.follower.load_window(
+            MISSION_PATH_ID,
+            0,
+            px,
+            py,
+            np.asarray(path.speed_mps, float),
+            np.asarray(path.heading_rad, float),
+            np.asarray(path.curvature_1pm, float),
+        )
         self.reference_xy = np.stack([px, py], axis=1)
         self._reference_base = 0
         self.guidance.cruise_mps = float(np.max(path.speed_mps))
@@ -417,8 +460,15 @@ class Helm:
             lo = j
         sub[-1] = len(px) - 1
         self.follower.path_id = None  # a new path whatever was held before
-        self.follower.load_window(MISSION_PATH_ID, 0, px, py, np.asarray(path.speed_mps, float),
-                                  np.asarray(path.heading_rad, float), np.asarray(path.curvature_1pm, float))
+        self.follower.load_window(
+            MISSION_PATH_ID,
+            0,
+            px,
+            py,
+            np.asarray(path.speed_mps, float),
+            np.asarray(path.heading_rad, float),
+            np.asarray(path.curvature_1pm, float),
+        )
         self.reference_xy = np.stack([px, py], axis=1)
         self._reference_base = 0
         self.guidance.cruise_mps = float(np.max(path.speed_mps))
@@ -446,7 +496,9 @@ class Helm:
             return None
         if enable == 2 and self.mode == RoverMode.AUTO:
             return None
-        mode = {1: RoverMode.RTL, 2: RoverMode.HOLD, 3: RoverMode.RTL, 4: RoverMode.HOLD}.get(action)
+        mode = {1: RoverMode.RTL, 2: RoverMode.HOLD, 3: RoverMode.RTL, 4: RoverMode.HOLD}.get(
+            action
+        )
         if mode is None or mode == self.mode or not self.armed:
             return None
         self.set_mode(mode)
@@ -461,7 +513,9 @@ class Helm:
         if prog.path_id != MISSION_PATH_ID:
             return
         changed = False
-        while ms.next_k < len(ms.seqs) and (prog.finished or prog.current_index > ms.sub_index[ms.next_k]):
+        while ms.next_k < len(ms.seqs) and (
+            prog.finished or prog.current_index > ms.sub_index[ms.next_k]
+        ):
             self.tx.queue(mav.MAVLink_mission_item_reached_message(ms.seqs[ms.next_k]), ack=True)
             ms.next_k += 1
             changed = True
@@ -473,4 +527,12 @@ class Helm:
             self.tx.queue(self.mission_current_message(), key=mav.MAVLINK_MSG_ID_MISSION_CURRENT)
 
 
-__all__ = ["FOLLOW", "Follow", "FollowerTarget", "Helm", "HoldHere", "ReturnHome", "VehicleGuidance"]
+__all__ = [
+    "FOLLOW",
+    "Follow",
+    "FollowerTarget",
+    "Helm",
+    "HoldHere",
+    "ReturnHome",
+    "VehicleGuidance",
+]

@@ -37,7 +37,9 @@ LISTEN_S = WINDOW_TIMEOUT_S
 class Joining:
     """The asking state of one boat (see the module docstring)."""
 
-    def __init__(self, sysid: int, seed: list[int], boot_s: float = 0.0, listen_s: float = LISTEN_S) -> None:
+    def __init__(
+        self, sysid: int, seed: list[int], boot_s: float = 0.0, listen_s: float = LISTEN_S
+    ) -> None:
         self.sysid = sysid
         self.boot_s = boot_s
         self.listen_s = listen_s
@@ -51,7 +53,9 @@ class Joining:
         self.attempt: tuple[float, float] | None = None  # [start, end) of the minislot to ask in
         self.attempts = 0
         self.acked = 0
-        self._fixed_n: int | None = None  # the window size of the last request, if it took sysid mod n
+        self._fixed_n: int | None = (
+            None  # the window size of the last request, if it took sysid mod n
+        )
         self._fixed_failed: set[int] = set()  # window sizes in which sysid mod n went unanswered
 
     def active(self, now_s: float, scale: float = 1.0) -> bool:
@@ -62,17 +66,26 @@ class Joining:
         """Whether the boat holds its periodic telemetry back: a beacon was heard and its window
         may still follow (lost, or behind a collision). Answers still go; a GCS that offers no
         window at all is talked to freely after ``WINDOW_TIMEOUT_S``."""
-        return (self.beacon_s is not None and now_s - self.beacon_s <= BEACON_HOLD_S * scale
-                and now_s - self.first_beacon_s <= WINDOW_TIMEOUT_S * scale)
+        return (
+            self.beacon_s is not None
+            and now_s - self.beacon_s <= BEACON_HOLD_S * scale
+            and now_s - self.first_beacon_s <= WINDOW_TIMEOUT_S * scale
+        )
 
     def listening(self, now_s: float, scale: float = 1.0) -> bool:
         """Whether the boat, just switched on and with no beacon or window heard, sends only its
         HEARTBEAT (then, without a GCS that beacons, it talks freely)."""
-        return self.beacon_s is None and self.heard_s is None and now_s - self.boot_s < self.listen_s * scale
+        return (
+            self.beacon_s is None
+            and self.heard_s is None
+            and now_s - self.boot_s < self.listen_s * scale
+        )
 
     def beacon(self, now_s: float) -> None:
         """A GCS beacon: go quiet, a window is due right after it (it may have been lost)."""
-        if self.beacon_s is None or (self.heard_s is None and now_s - self.beacon_s > WINDOW_TIMEOUT_S):
+        if self.beacon_s is None or (
+            self.heard_s is None and now_s - self.beacon_s > WINDOW_TIMEOUT_S
+        ):
             self.first_beacon_s = now_s
         self.beacon_s = now_s
 
@@ -81,7 +94,13 @@ class Joining:
         self.heard_s = now_s
         if self.sysid in w.joined:
             self.acked += 1
-            self.hold, self.cw, self.backoff, self.attempt, self._fixed_n = HOLD_WINDOWS, 1, 0, None, None
+            self.hold, self.cw, self.backoff, self.attempt, self._fixed_n = (
+                HOLD_WINDOWS,
+                1,
+                0,
+                None,
+                None,
+            )
             return False
         if self.hold > 0:
             self.hold -= 1
@@ -105,7 +124,9 @@ class Joining:
         start = cycle_start_s + (w.start_s + j * w.minislot_s) * scale
         self.attempt = (start, start + w.minislot_s * scale)
         self.attempts += 1
-        if self._fixed_n is None:  # a fixed minislot that fails is left at once, without backing off
+        if (
+            self._fixed_n is None
+        ):  # a fixed minislot that fails is left at once, without backing off
             self.backoff = int(self._rng.integers(self.cw))
             self.cw = min(2 * self.cw, CW_MAX)
         return True

@@ -11,10 +11,24 @@ from hypothesis import strategies as st
 
 from dialect import codec
 from dialect.errors import BatchOverflowError, DialectDecodeError, DialectRangeError
-from dialect.messages import (Guidance, GuidanceMode, LinkPlan, Origin, PathAck, PathWindow, Result,
-                              SampleBatch, UplinkAck, Valid, VesselSample, WINDOW_LAST, WINDOW_NEW_PATH,
-                              from_mavlink, split_batches)
-from dialect.stream import Encoder, FrameParser, Frame
+from dialect.messages import (
+    WINDOW_LAST,
+    WINDOW_NEW_PATH,
+    Guidance,
+    GuidanceMode,
+    LinkPlan,
+    Origin,
+    PathAck,
+    PathWindow,
+    Result,
+    SampleBatch,
+    UplinkAck,
+    Valid,
+    VesselSample,
+    from_mavlink,
+    split_batches,
+)
+from dialect.stream import Encoder, Frame, FrameParser
 
 FIELDS = codec.SAMPLE_FIELDS
 
@@ -66,8 +80,12 @@ def test_sample_roundtrip_within_half_a_step(s: VesselSample) -> None:
 def test_batch_roundtrip_is_exact_in_counts(items: list[VesselSample]) -> None:
     items.sort(key=lambda s: s.time_boot_ms)
     t0 = items[0].time_boot_ms
-    items = [VesselSample(min(codec.UINT32_MAX, t0 + (s.time_boot_ms - t0) % 100_000), *s.values, valid=s.valid)
-             for s in items]
+    items = [
+        VesselSample(
+            min(codec.UINT32_MAX, t0 + (s.time_boot_ms - t0) % 100_000), *s.values, valid=s.valid
+        )
+        for s in items
+    ]
     items.sort(key=lambda s: s.time_boot_ms)
     try:
         batch = SampleBatch(tuple(items))
@@ -130,8 +148,21 @@ def test_time_out_of_range_names_the_field() -> None:
 
 
 def test_split_batches_respects_frame_size() -> None:
-    wild = [VesselSample(k * 1_000_000, (-1) ** k * 20000.0, (-1) ** k * 20000.0, 20.0 * (-1) ** k, -20.0,
-                         20.0, -20.0, k, 4.0 * (-1) ** k, valid=Valid.ALL) for k in range(40)]
+    wild = [
+        VesselSample(
+            k * 1_000_000,
+            (-1) ** k * 20000.0,
+            (-1) ** k * 20000.0,
+            20.0 * (-1) ** k,
+            -20.0,
+            20.0,
+            -20.0,
+            k,
+            4.0 * (-1) ** k,
+            valid=Valid.ALL,
+        )
+        for k in range(40)
+    ]
     with pytest.raises(BatchOverflowError):
         SampleBatch(tuple(wild)).to_mavlink()
     batches = split_batches(wild, 40)
@@ -143,17 +174,31 @@ def test_split_batches_respects_frame_size() -> None:
 
 @settings(max_examples=150, deadline=None)
 @given(
-    st.integers(1, 255), st.integers(1, 65535), st.integers(0, 60000),
-    st.lists(st.tuples(st.floats(-327, 327), st.floats(-327, 327), st.floats(0, 12.75)), min_size=1, max_size=40),
-    st.tuples(st.floats(-20000, 20000), st.floats(-20000, 20000)), st.sampled_from([0, WINDOW_LAST, WINDOW_NEW_PATH]),
+    st.integers(1, 255),
+    st.integers(1, 65535),
+    st.integers(0, 60000),
+    st.lists(
+        st.tuples(st.floats(-327, 327), st.floats(-327, 327), st.floats(0, 12.75)),
+        min_size=1,
+        max_size=40,
+    ),
+    st.tuples(st.floats(-20000, 20000), st.floats(-20000, 20000)),
+    st.sampled_from([0, WINDOW_LAST, WINDOW_NEW_PATH]),
 )
 def test_window_roundtrip(target, path_id, first, steps, start, flags) -> None:
-    pts = np.array([[start[0], start[1], steps[0][2]]] + [[0, 0, v] for _, _, v in steps[1:]], dtype=float)
+    pts = np.array(
+        [[start[0], start[1], steps[0][2]]] + [[0, 0, v] for _, _, v in steps[1:]], dtype=float
+    )
     for i in range(1, len(steps)):
         pts[i, :2] = pts[i - 1, :2] + steps[i][:2]
     w = PathWindow(target, path_id, first, pts, flags)
     back, frame = _roundtrip(w)
-    assert (back.path_id, back.first_index, back.flags, back.target_system) == (path_id, first, flags, target)
+    assert (back.path_id, back.first_index, back.flags, back.target_system) == (
+        path_id,
+        first,
+        flags,
+        target,
+    )
     assert back.end_index == first + len(pts)
     # Positions are chained on centimetre counts, so error does not accumulate along the window.
     assert np.max(np.abs(back.points[:, :2] - pts[:, :2])) <= 0.005 + 1e-9
@@ -182,18 +227,32 @@ def test_origin_roundtrip(lat, lon, alt, target) -> None:
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.integers(1, 255), st.sampled_from(list(GuidanceMode)), st.floats(-327.68, 327.67),
-       st.floats(-math.pi, math.pi), st.floats(0, 65.535))
+@given(
+    st.integers(1, 255),
+    st.sampled_from(list(GuidanceMode)),
+    st.floats(-327.68, 327.67),
+    st.floats(-math.pi, math.pi),
+    st.floats(0, 65.535),
+)
 def test_guidance_roundtrip(target, mode, speed, heading, valid_s) -> None:
     back, _ = _roundtrip(Guidance(target, mode, speed, heading, valid_s))
     assert back.mode == mode and abs(back.speed_mps - speed) <= 0.005 + 1e-9
-    assert abs(math.remainder(back.heading_rad - heading, 2 * math.pi)) <= codec.HEADING_STEP_RAD / 2 + 1e-12
+    assert (
+        abs(math.remainder(back.heading_rad - heading, 2 * math.pi))
+        <= codec.HEADING_STEP_RAD / 2 + 1e-12
+    )
     assert abs(back.valid_s - valid_s) <= 0.0005 + 1e-9
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.integers(1, 255), st.integers(0, 65535), st.floats(0.01, 655.35), st.integers(1, 255),
-       st.integers(1, 65535), st.data())
+@given(
+    st.integers(1, 255),
+    st.integers(0, 65535),
+    st.floats(0.01, 655.35),
+    st.integers(1, 255),
+    st.integers(1, 65535),
+    st.data(),
+)
 def test_link_plan_roundtrip(target, plan_id, rate, batch, cycle_ms, data) -> None:
     start = data.draw(st.integers(0, cycle_ms - 1))
     length = data.draw(st.integers(1, cycle_ms - start))
@@ -201,7 +260,9 @@ def test_link_plan_roundtrip(target, plan_id, rate, batch, cycle_ms, data) -> No
     back, _ = _roundtrip(plan)
     assert (back.plan_id, back.batch_len) == (plan_id, batch)
     assert abs(back.sample_rate_hz - rate) <= 0.005 + 1e-9
-    assert (back.cycle_s, back.slot_start_s, back.slot_len_s) == pytest.approx((cycle_ms / 1e3, start / 1e3, length / 1e3))
+    assert (back.cycle_s, back.slot_start_s, back.slot_len_s) == pytest.approx(
+        (cycle_ms / 1e3, start / 1e3, length / 1e3)
+    )
 
 
 def test_link_plan_slot_must_end_within_cycle() -> None:
@@ -210,12 +271,23 @@ def test_link_plan_slot_must_end_within_cycle() -> None:
 
 
 @settings(max_examples=100, deadline=None)
-@given(st.integers(0, 65535), st.integers(0, 65535), st.integers(0, 65535), st.integers(0, 65535),
-       st.sampled_from(list(Result)), st.integers(0, 2**24 - 1))
+@given(
+    st.integers(0, 65535),
+    st.integers(0, 65535),
+    st.integers(0, 65535),
+    st.integers(0, 65535),
+    st.sampled_from(list(Result)),
+    st.integers(0, 2**24 - 1),
+)
 def test_acks_roundtrip(path_id, first, end, current, result, msgid) -> None:
     back, _ = _roundtrip(PathAck(path_id, first, end, current, result, WINDOW_LAST))
     assert (back.path_id, back.held_first, back.held_end, back.current_index, back.result) == (
-        path_id, first, end, current, result)
+        path_id,
+        first,
+        end,
+        current,
+        result,
+    )
     back, _ = _roundtrip(UplinkAck(msgid, path_id, result))
     assert (back.msgid, back.ref, back.result) == (msgid, path_id, result)
 

@@ -12,12 +12,19 @@ import dataclasses
 
 import pytest
 
-from dialect.budget import realistic_samples
 from dialect import telemetry_codec as tc
+from dialect.budget import realistic_samples
 from dialect.errors import DialectDecodeError, DialectRangeError
 from dialect.messages import SampleBatch, Telemetry, from_mavlink
 from dialect.stream import Encoder, Frame, FrameParser
-from dialect.wrap import BOOT_WRAP_WINDOW_MS, UINT8_RANGE, UINT32_RANGE, next_id, serial_delta, unwrap_boot_ms
+from dialect.wrap import (
+    BOOT_WRAP_WINDOW_MS,
+    UINT8_RANGE,
+    UINT32_RANGE,
+    next_id,
+    serial_delta,
+    unwrap_boot_ms,
+)
 
 TOP = UINT32_RANGE - 1  # the last millisecond before the boot clock wraps
 
@@ -42,7 +49,11 @@ def test_boot_clock_over_the_wrap_is_one_millisecond_on() -> None:
     # And on from there, one wrap counted.
     assert unwrap_boot_ms([200], last) == ([UINT32_RANGE + 200], UINT32_RANGE + 200, False)
     # A whole second over the wrap between two runs (the frames in between lost).
-    assert unwrap_boot_ms([600], UINT32_RANGE - 400) == ([UINT32_RANGE + 600], UINT32_RANGE + 600, False)
+    assert unwrap_boot_ms([600], UINT32_RANGE - 400) == (
+        [UINT32_RANGE + 600],
+        UINT32_RANGE + 600,
+        False,
+    )
 
 
 def test_a_late_sample_from_before_the_wrap_stays_before_it() -> None:
@@ -63,17 +74,30 @@ def test_a_reboot_still_restarts_the_clock_from_anywhere() -> None:
 
 def _across_the_wrap(n: int = 6) -> list:
     """``n`` samples 200 ms apart whose clock wraps after the second."""
-    return [dataclasses.replace(s, time_boot_ms=(UINT32_RANGE - 400 + 200 * k) % UINT32_RANGE)
-            for k, s in enumerate(realistic_samples(n))]
+    return [
+        dataclasses.replace(s, time_boot_ms=(UINT32_RANGE - 400 + 200 * k) % UINT32_RANGE)
+        for k, s in enumerate(realistic_samples(n))
+    ]
 
 
 def _frame(msg):
-    return [f for f in FrameParser(datagram=True).feed(Encoder(3, 1).encode(msg)) if isinstance(f, Frame)][0]
+    return [
+        f
+        for f in FrameParser(datagram=True).feed(Encoder(3, 1).encode(msg))
+        if isinstance(f, Frame)
+    ][0]
 
 
 def test_a_sample_batch_across_the_wrap_packs_and_decodes_to_the_wrapped_times() -> None:
     samples = _across_the_wrap()
-    assert [s.time_boot_ms for s in samples] == [UINT32_RANGE - 400, UINT32_RANGE - 200, 0, 200, 400, 600]
+    assert [s.time_boot_ms for s in samples] == [
+        UINT32_RANGE - 400,
+        UINT32_RANGE - 200,
+        0,
+        200,
+        400,
+        600,
+    ]
     back = from_mavlink(_frame(SampleBatch(tuple(samples)).to_mavlink()).message)
     assert [s.time_boot_ms for s in back.samples] == [s.time_boot_ms for s in samples]
 
@@ -81,14 +105,19 @@ def test_a_sample_batch_across_the_wrap_packs_and_decodes_to_the_wrapped_times()
 def test_a_telemetry_frame_across_the_wrap_packs_and_decodes_to_the_wrapped_times() -> None:
     samples = _across_the_wrap(5)
     steps = tc.steps_for_sigma((0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005))
-    back = Telemetry.from_mavlink(_frame(Telemetry(tuple(samples), steps=steps, coarse=True).to_mavlink()).message,
-                                  steps)
+    back = Telemetry.from_mavlink(
+        _frame(Telemetry(tuple(samples), steps=steps, coarse=True).to_mavlink()).message, steps
+    )
     assert [s.time_boot_ms for s in back.samples] == [s.time_boot_ms for s in samples]
 
 
 def test_a_batch_whose_clock_goes_back_is_still_refused() -> None:
     samples = realistic_samples(3)
-    back = (samples[0], samples[1], dataclasses.replace(samples[2], time_boot_ms=samples[1].time_boot_ms - 1))
+    back = (
+        samples[0],
+        samples[1],
+        dataclasses.replace(samples[2], time_boot_ms=samples[1].time_boot_ms - 1),
+    )
     with pytest.raises(DialectRangeError, match="time_boot_ms"):
         SampleBatch(back).to_mavlink()
 
@@ -97,7 +126,10 @@ def test_a_telemetry_frame_stepping_half_the_clock_or_more_is_refused(monkeypatc
     # A packer that does not step modulo 2**32 (main's did not) makes a step of 2**31 ms: that reads as back.
     steps = tc.steps_for_sigma((0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005))
     samples = realistic_samples(2)
-    far = (samples[0], dataclasses.replace(samples[1], time_boot_ms=samples[0].time_boot_ms + 2 ** 31))
+    far = (
+        samples[0],
+        dataclasses.replace(samples[1], time_boot_ms=samples[0].time_boot_ms + 2**31),
+    )
     monkeypatch.setattr(tc, "serial_delta", lambda new, old, _modulus: new - old)
     msg = _frame(Telemetry(far, steps=steps, coarse=True).to_mavlink()).message
     with pytest.raises(DialectDecodeError, match="time step 2147483648 ms"):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
 from dialect.signing import create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
@@ -108,13 +108,19 @@ class Link:
 
 
 def _heartbeats(frames: list[Frame]) -> list[tuple[bool, int]]:
-    return [(bool(f.message.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED), f.message.custom_mode)
-            for f in frames if f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT]
+    return [
+        (bool(f.message.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED), f.message.custom_mode)
+        for f in frames
+        if f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT
+    ]
 
 
 def _is_ack(command: int, result: int):
-    return lambda f: (f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and f.message.command == command
-                      and f.message.result == result)
+    return lambda f: (
+        f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK
+        and f.message.command == command
+        and f.message.result == result
+    )
 
 
 def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
@@ -123,10 +129,30 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
     port = _free_udp_port()
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "sim", "--boats", "1", "--gcs",
-                             f"udpin:127.0.0.1:{port}", "--speed", "5", "--signing-key", str(key_file),
-                             "--duration", "3000", "--json"], cwd=REPO, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpin:127.0.0.1:{port}",
+            "--speed",
+            "5",
+            "--signing-key",
+            str(key_file),
+            "--duration",
+            "3000",
+            "--json",
+        ],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     link = Link(port)
     gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key)
     hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
@@ -135,7 +161,9 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         # Reach the boat: it answers whoever spoke last, once it has been spoken to (its streams at
         # once; its HEARTBEAT 5 simulated s after the first beacon of a GCS that offers no join window).
         started = time.monotonic()
-        while time.monotonic() - started < 40.0 and proc.poll() is None:  # the sim imports for seconds
+        while (
+            time.monotonic() - started < 40.0 and proc.poll() is None
+        ):  # the sim imports for seconds
             link.send(link.gcs, [gcs.encode(hb)])
             if link.heard(0.1, lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT):
                 break
@@ -151,8 +179,16 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         after = link.collect(1.5)
         assert len(_heartbeats(after)) >= 3
         assert all(state == (False, HOLD) for state in _heartbeats(after))
-        assert not any(f.msgid in (mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK, mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
-                                   mav.MAVLINK_MSG_ID_MISSION_ACK, mav.MAVLINK_MSG_ID_COMMAND_ACK) for f in after)
+        assert not any(
+            f.msgid
+            in (
+                mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK,
+                mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
+                mav.MAVLINK_MSG_ID_MISSION_ACK,
+                mav.MAVLINK_MSG_ID_COMMAND_ACK,
+            )
+            for f in after
+        )
 
         # The genuine GCS: arm, window, disarm; each takes effect.
         arm = gcs.encode(_cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
@@ -160,7 +196,10 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         assert link.heard(5.0, _is_ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_ACCEPTED))
         assert link.heard(3.0, lambda f: _heartbeats([f]) == [(True, HOLD)])
         pts = np.column_stack([np.arange(0.0, 50.0, 5.0), np.zeros(10), np.full(10, 2.0)])
-        link.send(link.gcs, [gcs.encode(PathWindow(1, 78, 0, pts, WINDOW_NEW_PATH | WINDOW_LAST).to_mavlink())])
+        link.send(
+            link.gcs,
+            [gcs.encode(PathWindow(1, 78, 0, pts, WINDOW_NEW_PATH | WINDOW_LAST).to_mavlink())],
+        )
         acks = link.collect(5.0, until=lambda f: f.msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK)
         ack = PathAck.from_mavlink(acks[-1].message)
         assert (ack.path_id, ack.result, ack.held_end) == (78, Result.ACCEPTED, 10)
@@ -175,9 +214,14 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         link.send(link.gcs, [gcs.encode(hb)])
         after = link.collect(1.5)
         assert len(_heartbeats(after)) >= 3 and all(s == (False, HOLD) for s in _heartbeats(after))
-        assert not any(_is_ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_ACCEPTED)(f) for f in after)
-        forged_acks = [PathAck.from_mavlink(f.message).path_id for f in link.frames
-                       if f.msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK]
+        assert not any(
+            _is_ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_ACCEPTED)(f) for f in after
+        )
+        forged_acks = [
+            PathAck.from_mavlink(f.message).path_id
+            for f in link.frames
+            if f.msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK
+        ]
         assert 77 not in forged_acks
     finally:
         link.close()
@@ -201,13 +245,18 @@ def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames(
     key = bytes(range(64, 96))
     origin = GeoOrigin(57.0525, 9.9270)
     core = GcsCore(CoreConfig(origin=origin), signing_key=key)  # what --signing-key wires up
-    sim = SimFleet(1, origin, seed=4, signing_key=key, sign_telemetry=True)  # a GCS with a key takes only signed
+    sim = SimFleet(
+        1, origin, seed=4, signing_key=key, sign_telemetry=True
+    )  # a GCS with a key takes only signed
     h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.05), seed=4), keep_states=False)
     captured: list[bytes] = []
     h.on_action = lambda a, t: captured.append(a.data) if isinstance(a, Send) else None
     h.run(10.0)
     boat = sim.cores[0]
-    core.command({"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [120, 0], [120, 60]], "start": True}, h.t_s)
+    core.command(
+        {"verb": "assign", "sysid": 1, "waypoints": [[0, 0], [120, 0], [120, 60]], "start": True},
+        h.t_s,
+    )
     attack = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER)
     foreign = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=OTHER_KEY)
     disarm = _cmd(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0)
@@ -219,7 +268,11 @@ def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames(
         if k >= 10 and k % 5 == 0:
             # Every 5 s: forged disarm, HOLD and a detour window, on the radio and straight
             # into the boat (where they cannot be lost), plus replays of recorded genuine uplink.
-            frames = _forged(attack)[:1] + [attack.encode(disarm), foreign.encode(hold)] + _forged(foreign)[-1:]
+            frames = (
+                _forged(attack)[:1]
+                + [attack.encode(disarm), foreign.encode(hold)]
+                + _forged(foreign)[-1:]
+            )
             for f in frames:
                 h.inject(f)
             for f in frames + captured[:3]:
@@ -232,13 +285,19 @@ def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames(
         if core.vessels[1].path.finished:
             break
     assert core.vessels[1].path.finished, "the mission did not complete under attack"
-    assert len(states) > 100 and all(s == (True, RoverMode.AUTO) for s in states), sorted(set(states))
+    assert len(states) > 100 and all(s == (True, RoverMode.AUTO) for s in states), sorted(
+        set(states)
+    )
     st = boat.stats
     rejected = st["rejected_unsigned"] + st["rejected_bad_signature"] + st["rejected_replay"]
     assert rejected >= direct and st["rejected_unsigned"] > 0 and st["rejected_bad_signature"] > 0
     assert st["rejected_replay"] > 0
     # No forged point was ever followed: the boat's reference stays on the assigned route.
-    ref = boat.reference_xy - boat._offset
-    on_route = (np.abs(ref[:, 1]) < 3) | (np.abs(ref[:, 0] - 120) < 3) | (np.hypot(ref[:, 0], ref[:, 1] + 10) < 30)
+    ref = boat.reference_xy - boat.frame.offset
+    on_route = (
+        (np.abs(ref[:, 1]) < 3)
+        | (np.abs(ref[:, 0] - 120) < 3)
+        | (np.hypot(ref[:, 0], ref[:, 1] + 10) < 30)
+    )
     assert ref.size and on_route.all()
     assert not np.any(np.abs(ref[:, 1] - 30.0) < 1e-6)

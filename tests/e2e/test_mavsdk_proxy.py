@@ -45,8 +45,15 @@ async def _system(sdk, sysid: int, keep: list, timeout_s: float = 20.0):
 
 
 def _states(out) -> list[dict]:
-    return [p for p in (json.loads(line) for line in (out / "states.jsonl").read_text().splitlines()
-                        if line.endswith("}")) if p["schema"] == "oceano.state/1" and p["sysid"] == 2]
+    return [
+        p
+        for p in (
+            json.loads(line)
+            for line in (out / "states.jsonl").read_text().splitlines()
+            if line.endswith("}")
+        )
+        if p["schema"] == "oceano.state/1" and p["sysid"] == 2
+    ]
 
 
 async def _drive(url: str, out_dir) -> dict:
@@ -63,24 +70,48 @@ async def _drive(url: str, out_dir) -> dict:
         system = await _system(sdk, 2, keep)
         telemetry = TelemetryAsync(system)
         # NO_FIX until the GCS has fused the boat's first samples, then a 3D fix.
-        out["gps"] = await first_value(telemetry.subscribe_gps_info(), lambda g: g.fix_type.name == "FIX_3D")
+        out["gps"] = await first_value(
+            telemetry.subscribe_gps_info(), lambda g: g.fix_type.name == "FIX_3D"
+        )
         out["home"] = await first_value(telemetry.subscribe_home())
         out["battery"] = await first_value(telemetry.subscribe_battery())
 
         items = []
-        for seq, (x, y) in enumerate([(0.0, 0.0)] + LEGS_M):  # item 0: home (ArduPilot's convention)
+        for seq, (x, y) in enumerate(
+            [(0.0, 0.0)] + LEGS_M
+        ):  # item 0: home (ArduPilot's convention)
             lat, lon = _latlon(x, y)
-            items.append(MissionItem(seq, 6 if seq else 0, 16, 1 if seq == 1 else 0, 1, 0.0, 0.0, 0.0,
-                                     float("nan"), round(lat * 1e7), round(lon * 1e7), 0.0, 0))
+            items.append(
+                MissionItem(
+                    seq,
+                    6 if seq else 0,
+                    16,
+                    1 if seq == 1 else 0,
+                    1,
+                    0.0,
+                    0.0,
+                    0.0,
+                    float("nan"),
+                    round(lat * 1e7),
+                    round(lon * 1e7),
+                    0.0,
+                    0,
+                )
+            )
         mission = MissionRawAsync(system)
         await mission.upload_mission(items)
         out["uploaded"] = [(it.seq, it.command, it.x, it.y) for it in items]
-        out["downloaded"] = [(it.seq, it.command, it.x, it.y) for it in await mission.download_mission()]
+        out["downloaded"] = [
+            (it.seq, it.command, it.x, it.y) for it in await mission.download_mission()
+        ]
         action = ActionAsync(system)
         await action.arm()
         await mission.start_mission()
-        out["progress"] = await first_value(mission.subscribe_mission_progress(),
-                                       lambda p: p.total > 0 and p.current >= p.total, timeout_s=60.0)
+        out["progress"] = await first_value(
+            mission.subscribe_mission_progress(),
+            lambda p: p.total > 0 and p.current >= p.total,
+            timeout_s=60.0,
+        )
         out["finished"] = _states(out_dir)[-1]["mission"]  # MAVSDK heard the last item reached
         await action.hold()  # answered after the boat's COMMAND_ACK; its heartbeat then says HOLD
         end = time.monotonic() + 10.0
@@ -104,8 +135,13 @@ async def _drive(url: str, out_dir) -> dict:
 def test_mavsdk_operates_a_boat_through_the_gcs(tmp_path) -> None:
     with proxy_fleet(tmp_path) as fleet:
         out = asyncio.run(_drive(f"udpout://127.0.0.1:{fleet.proxy_port}", tmp_path))
-    assert out["gps"].num_satellites == 255  # MAVLink's "unknown": the GCS fuses a position, it counts no satellites
-    assert abs(out["home"].latitude_deg - ORIGIN.lat_deg) < 1e-6 and abs(out["home"].longitude_deg - ORIGIN.lon_deg) < 1e-6
+    assert (
+        out["gps"].num_satellites == 255
+    )  # MAVLink's "unknown": the GCS fuses a position, it counts no satellites
+    assert (
+        abs(out["home"].latitude_deg - ORIGIN.lat_deg) < 1e-6
+        and abs(out["home"].longitude_deg - ORIGIN.lon_deg) < 1e-6
+    )
     # The GCS knows no battery: SYS_STATUS says so in MAVLink's words (voltage UINT16_MAX mV,
     # remaining -1), which MAVSDK passes on as 65.535 V and an unknown remaining charge.
     battery = out["battery"]

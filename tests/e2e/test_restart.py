@@ -21,8 +21,6 @@ MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="restart tes
 SPEED = 10.0
 
 
-
-
 def _wait(pred, timeout_s: float, procs) -> None:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
@@ -41,21 +39,54 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
     db, tlog = tmp_path / "gcs.db", tmp_path / "gcs.tlog"
 
     def gcs(states: Path, summary: Path | None = None) -> subprocess.Popen:
-        args = PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen", f"tcp/127.0.0.1:{free_tcp_port()}",
-                     "--state-db", str(db), "--tlog", str(tlog), "--states-out", str(states), "--time-scale",
-                     str(SPEED), "--mission", f"1:{mission}", "-v"]
+        args = PY + [
+            "gcs",
+            "--link",
+            f"udpin:127.0.0.1:{port}",
+            "--zenoh-listen",
+            f"tcp/127.0.0.1:{free_tcp_port()}",
+            "--state-db",
+            str(db),
+            "--tlog",
+            str(tlog),
+            "--states-out",
+            str(states),
+            "--time-scale",
+            str(SPEED),
+            "--mission",
+            f"1:{mission}",
+            "-v",
+        ]
         if summary is not None:
             args += ["--summary-out", str(summary)]
-        return subprocess.Popen(args, stdout=open(tmp_path / f"{states.stem}.log", "w"), stderr=subprocess.STDOUT)
+        return subprocess.Popen(
+            args, stdout=open(tmp_path / f"{states.stem}.log", "w"), stderr=subprocess.STDOUT
+        )
 
     first = gcs(tmp_path / "run1.jsonl")
-    sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", str(SPEED),
-                                 "--gcs-timeout", "30"], stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT)
+    sim = subprocess.Popen(
+        PY
+        + [
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            str(SPEED),
+            "--gcs-timeout",
+            "30",
+        ],
+        stdout=open(tmp_path / "sim.log", "w"),
+        stderr=subprocess.STDOUT,
+    )
     second = None
     try:
+
         def progressed() -> bool:
             s = read_states(tmp_path / "run1.jsonl")
             return bool(s) and s[-1].get("mission", {}).get("progress", 0) > 0.3
+
         _wait(progressed, 120, [first, sim])
         held_before = read_states(tmp_path / "run1.jsonl")[-1]["mission"]["held_end"]
         os.kill(first.pid, signal.SIGKILL)
@@ -74,6 +105,7 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
         def finished() -> bool:
             s = read_states(tmp_path / "run2.jsonl")
             return bool(s) and bool(s[-1].get("mission", {}).get("finished"))
+
         _wait(finished, 180, [second, sim])
         resumed = read_states(tmp_path / "run2.jsonl")
         assert resumed[0]["mission"]["held_end"] >= held_before  # restored, not replanned from 0
@@ -89,4 +121,7 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
                     p.wait()
     summary = json.loads((tmp_path / "summary2.json").read_text())
     (vessel,) = summary["vessels"]
-    assert vessel["path"]["lowest_index_sent"] is None or vessel["path"]["lowest_index_sent"] >= held_before
+    assert (
+        vessel["path"]["lowest_index_sent"] is None
+        or vessel["path"]["lowest_index_sent"] >= held_before
+    )

@@ -29,21 +29,48 @@ def _last_state(path: Path) -> dict:
     return last
 
 
-def _run(tmp: Path, gcs_key: Path | None, boat_key: Path, seconds: float,
-         sign_telemetry: bool = True) -> tuple[dict, dict]:
+def _run(
+    tmp: Path, gcs_key: Path | None, boat_key: Path, seconds: float, sign_telemetry: bool = True
+) -> tuple[dict, dict]:
     mission = tmp / "m.toml"
     mission.write_text(MISSION)
     port = free_udp_port()
     states = tmp / f"states-{gcs_key is not None}.jsonl"
-    gcs_args = PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
-                     f"tcp/127.0.0.1:{free_tcp_port()}", "--states-out", str(states), "--time-scale", "10",
-                     "--mission", f"1:{mission}"]
+    gcs_args = PY + [
+        "gcs",
+        "--link",
+        f"udpin:127.0.0.1:{port}",
+        "--zenoh-listen",
+        f"tcp/127.0.0.1:{free_tcp_port()}",
+        "--states-out",
+        str(states),
+        "--time-scale",
+        "10",
+        "--mission",
+        f"1:{mission}",
+    ]
     if gcs_key is not None:
         gcs_args += ["--signing-key", str(gcs_key)]
     gcs = subprocess.Popen(gcs_args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                                 "--signing-key", str(boat_key), "--json"] + ["--sign-telemetry"] * sign_telemetry,
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sim = subprocess.Popen(
+        PY
+        + [
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            "10",
+            "--signing-key",
+            str(boat_key),
+            "--json",
+        ]
+        + ["--sign-telemetry"] * sign_telemetry,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         # The time starts when the boat is up (its first line), not while a loaded machine imports it.
         sim.stderr.readline()
@@ -63,7 +90,9 @@ def _run(tmp: Path, gcs_key: Path | None, boat_key: Path, seconds: float,
 
 def test_signed_uplink_flies_the_mission_and_unsigned_is_refused(tmp_path: Path) -> None:
     key = tmp_path / "fleet.key"
-    created = subprocess.run(PY + ["keys", "create", str(key)], capture_output=True, text=True, timeout=60)
+    created = subprocess.run(
+        PY + ["keys", "create", str(key)], capture_output=True, text=True, timeout=60
+    )
     assert created.returncode == 0 and (key.stat().st_mode & 0o077) == 0
     state, boat = _run(tmp_path, key, key, 60)
     assert state["mission"]["finished"] and boat["rejected_unsigned"] == 0

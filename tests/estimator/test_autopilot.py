@@ -11,7 +11,9 @@ from estimator.errors import EstimatorShapeError
 from estimator.tuning import estimate_gauss_markov
 
 
-def _gauss_markov(n: int, dt_s: float, sigma: float, tau_s: float, seed: int, axes: int = 2) -> np.ndarray:
+def _gauss_markov(
+    n: int, dt_s: float, sigma: float, tau_s: float, seed: int, axes: int = 2
+) -> np.ndarray:
     rng = np.random.default_rng(seed)
     phi = math.exp(-dt_s / tau_s)
     b = np.empty((n, axes))
@@ -33,7 +35,7 @@ def test_new_variance_is_the_discrete_gauss_markov_driving_noise():
 def test_autopilot_config_changes_only_the_position_noise():
     base = EstimatorConfig()
     cfg = autopilot_config(base, AutopilotNoise(0.08, 8.0), 0.5)
-    assert cfg.noise.position_sigma_m == pytest.approx(math.sqrt(0.08 ** 2 * (1 - math.exp(-1 / 8))))
+    assert cfg.noise.position_sigma_m == pytest.approx(math.sqrt(0.08**2 * (1 - math.exp(-1 / 8))))
     assert cfg.noise.velocity_sigma_mps == base.noise.velocity_sigma_mps
     assert cfg.model == base.model and cfg.gate_probability == base.gate_probability
 
@@ -73,6 +75,6 @@ def test_white_equivalent_sigma_matches_the_summed_autocovariance():
     noise = AutopilotNoise(sigma_m=0.08, corr_time_s=8.0)
     dt = 0.5
     phi = math.exp(-dt / 8.0)
-    summed = 0.08 ** 2 * (1 + 2 * sum(phi ** k for k in range(1, 2000)))
+    summed = 0.08**2 * (1 + 2 * sum(phi**k for k in range(1, 2000)))
     assert noise.white_equivalent_sigma_m(dt) == pytest.approx(math.sqrt(summed), rel=1e-6)
     assert noise.white_equivalent_sigma_m(dt) > 5 * noise.sigma_m  # ~0.45 m: about the old 0.5 m

@@ -14,7 +14,7 @@ def test_summary_gathers_the_means_and_marginal_variances_of_state() -> None:
         P = np.zeros((9, 9))
         for a in range(3):
             M = rng.normal(size=(3, 3))
-            P[3 * a:3 * a + 3, 3 * a:3 * a + 3] = M @ M.T + np.eye(3)
+            P[3 * a : 3 * a + 3, 3 * a : 3 * a + 3] = M @ M.T + np.eye(3)
         ff.add(rng.normal(size=9), P, 10.0 + i)
     order = np.array([3, 0, 4])
     x, var, t = ff.summary(order)

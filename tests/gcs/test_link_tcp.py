@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig
@@ -23,8 +23,11 @@ from gcs.service import GcsService
 
 
 def _heartbeat(enc: Encoder) -> bytes:
-    return enc.encode(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_INVALID,
-                                                    0, 0, mav.MAV_STATE_ACTIVE, 3))
+    return enc.encode(
+        mav.MAVLink_heartbeat_message(
+            mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3
+        )
+    )
 
 
 def _frames(chunks: list[bytes]) -> list[Frame]:
@@ -51,8 +54,13 @@ def test_urls():
     for typo in ("tpc:127.0.0.1:5760", "tcp-in:0.0.0.0:5760", "127.0.0.1"):
         with pytest.raises(LinkUrlError) as err:
             parse_url(typo)
-        for form in ("udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT", "tcpin:HOST:PORT",
-                     "serial:DEVICE:BAUD"):
+        for form in (
+            "udpin:HOST:PORT",
+            "udpout:HOST:PORT",
+            "tcp:HOST:PORT",
+            "tcpin:HOST:PORT",
+            "serial:DEVICE:BAUD",
+        ):
             assert form in str(err.value)
     with pytest.raises(LinkUrlError, match="expected tcp:HOST:PORT"):
         parse_url("tcp:5760")
@@ -67,7 +75,8 @@ def test_frame_boundary_cuts_after_the_last_whole_frame():
     assert frame_boundary(b"noise" + a) == 5 + len(a)
     assert frame_boundary(b"noise") == 5
     signed = Encoder(3, 1, signing_key=bytes(32)).encode(
-        mav.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3))
+        mav.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3)
+    )
     assert frame_boundary(signed[:-1]) == 0 and frame_boundary(signed) == len(signed)
 
 
@@ -85,7 +94,7 @@ def test_tcpin_receives_from_two_clients_and_answers_each():
             streams = [b"".join(_heartbeat(e) for _ in range(5)) for e in encs]
             for i in range(0, max(map(len, streams)), 7):
                 for (_, w), data in zip(clients, streams):
-                    w.write(data[i:i + 7])
+                    w.write(data[i : i + 7])
                     await w.drain()
                 await asyncio.sleep(0.002)
             await _until(lambda: sum(len(d) for d, _ in got) == sum(map(len, streams)))
@@ -189,7 +198,7 @@ def test_gcs_service_on_a_tcpin_link(tmp_path: Path):
             enc = Encoder(4, 1)
             samples = realistic_samples(40)
             for k in range(0, 40, 5):
-                data = enc.encode(dm.SampleBatch(tuple(samples[k:k + 5])))
+                data = enc.encode(dm.SampleBatch(tuple(samples[k : k + 5])))
                 writer.write(data[:9])  # in two pieces
                 await writer.drain()
                 await asyncio.sleep(0.01)
@@ -197,7 +206,9 @@ def test_gcs_service_on_a_tcpin_link(tmp_path: Path):
                 await writer.drain()
                 await asyncio.sleep(0.1)
             heard = await asyncio.wait_for(reader.read(4096), 3)
-            assert any(f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and f.sysid == 255 for f in _frames([heard]))
+            assert any(
+                f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and f.sysid == 255 for f in _frames([heard])
+            )
             writer.close()
         finally:
             stop.set()

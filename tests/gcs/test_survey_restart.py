@@ -32,9 +32,20 @@ ORIGIN = GeoOrigin(57.0525, 9.927)
 def _area(tmp_path: Path) -> Path:
     x0, y0, x1, y1 = 40.0, -10.0, 200.0, 62.0  # two lines of 160 m at 36 m spacing
     lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
-    doc = {"type": "FeatureCollection", "water_file": str(resolve_area("limfjord").parent / "limfjord_water.geojson"),
-           "features": [{"type": "Feature", "properties": {"role": "area"},
-                         "geometry": {"type": "Polygon", "coordinates": [np.column_stack([lon, lat]).tolist()]}}]}
+    doc = {
+        "type": "FeatureCollection",
+        "water_file": str(resolve_area("limfjord").parent / "limfjord_water.geojson"),
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"role": "area"},
+                "geometry": {
+                    "type": "Polygon",
+                    "coordinates": [np.column_stack([lon, lat]).tolist()],
+                },
+            }
+        ],
+    }
     f = tmp_path / "area.geojson"
     f.write_text(json.dumps(doc))
     return f
@@ -54,32 +65,71 @@ def _book(db: Path):
 
 def _in_cell(book, lid: str) -> int:
     ln = book.book[lid]
-    return sum(cross_track_stats(ln.xy_m, np.asarray(t), 0.5 * book.lines.spacing_m)["n"]
-               for t in book.tracks.values() if len(t))
+    return sum(
+        cross_track_stats(ln.xy_m, np.asarray(t), 0.5 * book.lines.spacing_m)["n"]
+        for t in book.tracks.values()
+        if len(t)
+    )
 
 
 def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_path: Path) -> None:
     port = free_udp_port()
     db = tmp_path / "gcs.db"
     cfg = tmp_path / "gcs.toml"
-    cfg.write_text(f'[survey]\narea = "{_area(tmp_path)}"\nvessels = [1, 2]\nid = "s1"\nswath_m = 40.0\n'
-                   'overlap = 0.1\nupdate_period_s = 0.5\n')
+    cfg.write_text(
+        f'[survey]\narea = "{_area(tmp_path)}"\nvessels = [1, 2]\nid = "s1"\nswath_m = 40.0\n'
+        "overlap = 0.1\nupdate_period_s = 0.5\n"
+    )
 
     def gcs(name: str) -> subprocess.Popen:
-        return subprocess.Popen(PY + ["gcs", "--config", str(cfg), "--link", f"udpin:127.0.0.1:{port}",
-                                      "--zenoh-listen", f"tcp/127.0.0.1:{free_tcp_port()}", "--state-db", str(db),
-                                      "--time-scale", str(SPEED), "--lost-after", str(LOST_AFTER_S), "-v"],
-                                stdout=open(tmp_path / f"{name}.log", "w"), stderr=subprocess.STDOUT)
+        return subprocess.Popen(
+            PY
+            + [
+                "gcs",
+                "--config",
+                str(cfg),
+                "--link",
+                f"udpin:127.0.0.1:{port}",
+                "--zenoh-listen",
+                f"tcp/127.0.0.1:{free_tcp_port()}",
+                "--state-db",
+                str(db),
+                "--time-scale",
+                str(SPEED),
+                "--lost-after",
+                str(LOST_AFTER_S),
+                "-v",
+            ],
+            stdout=open(tmp_path / f"{name}.log", "w"),
+            stderr=subprocess.STDOUT,
+        )
 
     first = gcs("run1")
-    sim = subprocess.Popen(PY + ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", str(SPEED),
-                                 "--gcs-timeout", "30", "--duration", "3000"],
-                           stdout=open(tmp_path / "sim.log", "w"), stderr=subprocess.STDOUT)
+    sim = subprocess.Popen(
+        PY
+        + [
+            "sim",
+            "--boats",
+            "2",
+            "--gcs",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            str(SPEED),
+            "--gcs-timeout",
+            "30",
+            "--duration",
+            "3000",
+        ],
+        stdout=open(tmp_path / "sim.log", "w"),
+        stderr=subprocess.STDOUT,
+    )
     second = None
     try:
+
         def some_done():
             b = _book(db)
             return b if b is not None and 1 <= b.counts()["done"] < len(b.lines) else None
+
         before = wait_until(some_done, "done lines before the kill", [first, sim], 200)
         done_before = [lid for lid, ln in before.book.items() if ln.state == "done"]
         sailed_before = {lid: _in_cell(before, lid) for lid in done_before}
@@ -91,11 +141,15 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
         def complete():
             b = _book(db)
             return b if b is not None and b.complete else None
+
         after = wait_until(complete, "the survey complete after the restart", [second, sim], 300)
         assert after.coverage() >= 0.99
         for lid in done_before:
             # the track inside a done line's cell grew by no more than crossing it, not sailing it
-            assert _in_cell(after, lid) - sailed_before[lid] < 0.25 * before.lines.length_m[before.lines.ids.index(lid)]
+            assert (
+                _in_cell(after, lid) - sailed_before[lid]
+                < 0.25 * before.lines.length_m[before.lines.ids.index(lid)]
+            )
         assert "resumed 1 survey" in (tmp_path / "run2.log").read_text()
     finally:
         for p in (second, first, sim):

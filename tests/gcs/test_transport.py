@@ -51,7 +51,9 @@ def test_udpout_sends_to_its_peer_and_a_bad_address_is_a_transport_error() -> No
         peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         peer.bind(("127.0.0.1", 0))
         got = []
-        link = await open_link(f"udpout:127.0.0.1:{peer.getsockname()[1]}", lambda d, a: got.append(d))
+        link = await open_link(
+            f"udpout:127.0.0.1:{peer.getsockname()[1]}", lambda d, a: got.append(d)
+        )
         assert link.send(b"hello") and peer.recv(100) == b"hello"
         peer.sendto(b"back", link.local_address)
         for _ in range(50):

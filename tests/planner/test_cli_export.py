@@ -29,8 +29,21 @@ def test_plan_limfjord_to_csv_and_png(tmp_path, capsys):
 
 def test_plan_overrides_and_geojson(tmp_path, capsys):
     out = tmp_path / "path.geojson"
-    assert main(["plan", str(bundled_mission_path()), "--speed", "3", "--spacing", "2",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                str(bundled_mission_path()),
+                "--speed",
+                "3",
+                "--spacing",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     doc = json.loads(out.read_text())
     line = doc["features"][0]
     assert line["geometry"]["type"] == "LineString"
@@ -41,8 +54,22 @@ def test_plan_overrides_and_geojson(tmp_path, capsys):
 
 def test_plan_reports_geofence_violation(tmp_path, capsys):
     fence = tmp_path / "pond.geojson"
-    fence.write_text(json.dumps({"type": "Polygon", "coordinates": [[
-        [9.9250, 57.0510], [9.9280, 57.0510], [9.9280, 57.0530], [9.9250, 57.0530], [9.9250, 57.0510]]]}))
+    fence.write_text(
+        json.dumps(
+            {
+                "type": "Polygon",
+                "coordinates": [
+                    [
+                        [9.9250, 57.0510],
+                        [9.9280, 57.0510],
+                        [9.9280, 57.0530],
+                        [9.9250, 57.0530],
+                        [9.9250, 57.0510],
+                    ]
+                ],
+            }
+        )
+    )
     assert main(["plan", "limfjord", "--geofence", str(fence)]) == 1
     err = capsys.readouterr().err
     assert "leaves the geofence" in err and "leg" in err

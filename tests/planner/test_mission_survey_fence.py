@@ -11,7 +11,13 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon
 
-from planner import GeofenceViolationError, GeoOrigin, MissionFileError, PlannerLegTooShortError, to_local
+from planner import (
+    GeofenceViolationError,
+    GeoOrigin,
+    MissionFileError,
+    PlannerLegTooShortError,
+    to_local,
+)
 from planner.geofence import check_geofence
 from planner.mission import bundled_mission_path, load_mission, plan_mission
 from planner.path import plan_path
@@ -40,7 +46,10 @@ def _write(tmp_path, name, text):
 
 
 def test_toml_with_local_waypoints_and_limits(tmp_path):
-    f = _write(tmp_path, "m.toml", """
+    f = _write(
+        tmp_path,
+        "m.toml",
+        """
 spacing_m = 2.0
 [origin]
 lat_deg = 57.05
@@ -56,7 +65,8 @@ y_m = 0.0
 [[waypoint]]
 x_m = 100.0
 y_m = 80.0
-""")
+""",
+    )
     m = load_mission(f)
     assert m.limits.speed_mps == 1.5 and m.spacing_m == 2.0
     p = plan_mission(m)
@@ -64,15 +74,20 @@ y_m = 80.0
     assert p.turns[0].kappa_max_1pm == pytest.approx(0.5 / 1.5**2)
 
 
-@pytest.mark.parametrize("body, match", [
-    ("[[waypoint]]\nx_m = 0\ny_m = 0\n", "missing table \\[origin\\]"),
-    ("[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[[waypoint]]\nx_m = 0\ny_m = 0\n[[waypoint]]\nx_m = 5\n",
-     "waypoint\\[1\\]: missing key 'y_m'"),
-    ("[origin]\nlat_deg = 95.0\nlon_deg = 9.9\n", "lat_deg"),
-    ("[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[limits]\nspeed_mps = -1\n", "speed_mps"),
-    ("[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[limits]\nsped = 1\n", "unknown key"),
-    ("[origin\nlat_deg = 57.0\n", "line 1"),
-])
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        ("[[waypoint]]\nx_m = 0\ny_m = 0\n", "missing table \\[origin\\]"),
+        (
+            "[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[[waypoint]]\nx_m = 0\ny_m = 0\n[[waypoint]]\nx_m = 5\n",
+            "waypoint\\[1\\]: missing key 'y_m'",
+        ),
+        ("[origin]\nlat_deg = 95.0\nlon_deg = 9.9\n", "lat_deg"),
+        ("[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[limits]\nspeed_mps = -1\n", "speed_mps"),
+        ("[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[limits]\nsped = 1\n", "unknown key"),
+        ("[origin\nlat_deg = 57.0\n", "line 1"),
+    ],
+)
 def test_toml_errors_name_file_and_key(tmp_path, body, match):
     f = _write(tmp_path, "bad.toml", body)
     with pytest.raises(MissionFileError, match=match) as info:
@@ -82,13 +97,23 @@ def test_toml_errors_name_file_and_key(tmp_path, body, match):
 
 def test_geojson_linestring_mission_and_json_error_line(tmp_path):
     coords = [[9.9270, 57.0525], [9.9290, 57.0525], [9.9290, 57.0535]]
-    f = _write(tmp_path, "m.geojson", json.dumps({
-        "type": "Feature", "properties": {"spacing_m": 0.5, "limits": {"speed_mps": 1.0}},
-        "geometry": {"type": "LineString", "coordinates": coords}}))
+    f = _write(
+        tmp_path,
+        "m.geojson",
+        json.dumps(
+            {
+                "type": "Feature",
+                "properties": {"spacing_m": 0.5, "limits": {"speed_mps": 1.0}},
+                "geometry": {"type": "LineString", "coordinates": coords},
+            }
+        ),
+    )
     m = load_mission(f)
     assert m.origin == GeoOrigin(57.0525, 9.9270)
     assert m.waypoints_xy_m[0].tolist() == [0.0, 0.0]
-    assert m.waypoints_xy_m[1, 0] == pytest.approx(0.002 * math.radians(1) * 6.39e6 * math.cos(math.radians(57.05)), rel=0.01)
+    assert m.waypoints_xy_m[1, 0] == pytest.approx(
+        0.002 * math.radians(1) * 6.39e6 * math.cos(math.radians(57.05)), rel=0.01
+    )
     p = plan_mission(m)
     assert p.spacing_m == 0.5 and p.limits.speed_mps == 1.0
     g = _write(tmp_path, "bad.geojson", '{"type": "Feature",\n "geometry": }')
@@ -136,7 +161,9 @@ def test_survey_lines_cover_a_rectangle():
 @given(st.floats(100, 400), st.floats(40, 200), st.floats(12, 40), st.floats(-math.pi, math.pi))
 def test_survey_pattern_plans_with_feasible_turns(length, width, spacing, angle):
     c, s = math.cos(angle), math.sin(angle)
-    rect = np.array([[0, 0], [length, 0], [length, width], [0, width]]) @ np.array([[c, s], [-s, c]])
+    rect = np.array([[0, 0], [length, 0], [length, width], [0, width]]) @ np.array(
+        [[c, s], [-s, c]]
+    )
     lines = survey_lines(rect, spacing, angle)
     assume(len(lines) >= 2)
     for ln in lines:
@@ -149,8 +176,10 @@ def test_survey_pattern_plans_with_feasible_turns(length, width, spacing, angle)
     v = p.speed_mps
     assert np.all(np.abs(p.curvature_1pm) * v**2 <= p.limits.lateral_accel_mps2 * (1 + 1e-9))
     vmin = np.minimum(v[1:], v[:-1])
-    assert np.all(np.abs(np.diff(p.curvature_1pm))
-                  <= p.limits.yaw_accel_radps2 / vmin**2 * np.diff(p.s_m) * (1 + 1e-9) + 1e-12)
+    assert np.all(
+        np.abs(np.diff(p.curvature_1pm))
+        <= p.limits.yaw_accel_radps2 / vmin**2 * np.diff(p.s_m) * (1 + 1e-9) + 1e-12
+    )
     # Lines narrower than the cruise-speed turn are flown at a lowered speed, and said so.
     assert any(t.speed_lowered for t in p.turns) == any("lowered" in n for n in p.notes)
     # The boat alternates direction on every line.

@@ -118,7 +118,10 @@ def test_closed_loop_with_repeated_first_waypoint():
     # Starts where the turn at waypoint 0 rejoins leg 0.
     assert p.y_m[0] == pytest.approx(0.0, abs=1e-12)
     assert p.x_m[0] == pytest.approx(p.turns[-1].tangent_m)
-    assert p.pieces.describe_element(p.length_m - 0.1) == "turn at waypoint 0 (between leg 3 and leg 0)"
+    assert (
+        p.pieces.describe_element(p.length_m - 0.1)
+        == "turn at waypoint 0 (between leg 3 and leg 0)"
+    )
 
 
 def test_hermite_mode_deviates_and_is_not_g2():
@@ -136,11 +139,14 @@ def test_hermite_mode_deviates_and_is_not_g2():
     assert all(t.hermite_deviation_m is None for t in exact.turns)
 
 
-@pytest.mark.parametrize("bad, match", [
-    (np.zeros((3, 3)), "shape"),
-    (np.array([[0.0, 0.0]]), "at least 2"),
-    (np.array([[0.0, 0.0], [np.nan, 1.0]]), "waypoint 1"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros((3, 3)), "shape"),
+        (np.array([[0.0, 0.0]]), "at least 2"),
+        (np.array([[0.0, 0.0], [np.nan, 1.0]]), "waypoint 1"),
+    ],
+)
 def test_bad_waypoints(bad, match):
     with pytest.raises(PlannerInputError, match=match):
         plan_path(bad)

@@ -7,8 +7,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from tests.planner._planner_helpers import missions, unwrap_steps
 from planner import PlannerLegTooShortError, VehicleLimits, plan_path
+from tests.planner._planner_helpers import missions, unwrap_steps
 
 LIM = VehicleLimits()
 
@@ -80,8 +80,8 @@ def test_turns_leave_and_rejoin_their_legs_tangentially(wp):
         names = list(t.key_points)
         a, e = np.array(t.key_points[names[0]]), np.array(t.key_points[names[-1]])
         # A on the incoming leg, E on the outgoing leg, both T from the corner.
-        assert abs((d_in[0] * (a - wp[k])[1] - d_in[1] * (a - wp[k])[0])) < 1e-7
-        assert abs((d_out[0] * (e - wp[k])[1] - d_out[1] * (e - wp[k])[0])) < 1e-7
+        assert abs(d_in[0] * (a - wp[k])[1] - d_in[1] * (a - wp[k])[0]) < 1e-7
+        assert abs(d_out[0] * (e - wp[k])[1] - d_out[1] * (e - wp[k])[0]) < 1e-7
         assert abs(np.linalg.norm(a - wp[k]) - t.tangent_m) < 1e-7
         assert abs(np.linalg.norm(e - wp[k]) - t.tangent_m) < 1e-7
         x, y, th, kap = p.evaluate(np.array([t.s_start_m, t.s_end_m]))
@@ -107,8 +107,9 @@ def _integrate_curvature(p):
         def rhs(s, z, k0=k0, k1=k1, s0=s0, s1=s1):
             return [np.cos(z[2]), np.sin(z[2]), k0 + (k1 - k0) * (s - s0) / (s1 - s0)]
 
-        sol = solve_ivp(rhs, (s0, s1), state, method="DOP853", rtol=1e-11, atol=1e-11,
-                        t_eval=t_eval)
+        sol = solve_ivp(
+            rhs, (s0, s1), state, method="DOP853", rtol=1e-11, atol=1e-11, t_eval=t_eval
+        )
         out[sel] = sol.y[:2, : int(sel.sum())].T
         state = sol.y[:, -1]
     return out
@@ -126,7 +127,9 @@ def test_matches_numerical_integration_of_curvature_to_1mm(wp, spacing):
 @st.composite
 def loops(draw):
     n = draw(st.integers(3, 7))
-    ang = np.sort(np.array(draw(st.lists(st.floats(0, 2 * np.pi), min_size=n, max_size=n, unique=True))))
+    ang = np.sort(
+        np.array(draw(st.lists(st.floats(0, 2 * np.pi), min_size=n, max_size=n, unique=True)))
+    )
     assume(np.min(np.diff(np.append(ang, ang[0] + 2 * np.pi))) > 0.3)
     r = np.array(draw(st.lists(st.floats(80, 300), min_size=n, max_size=n)))
     return np.column_stack([r * np.cos(ang), r * np.sin(ang)])

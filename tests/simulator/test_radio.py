@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from simulator.errors import RadioError
 from simulator.radio import BOATS, GCS, GilbertElliott, RadioChannel, RadioParams
@@ -47,8 +48,13 @@ def test_throughput_never_exceeds_capacity_under_overload():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.floats(0.0, 0.05), st.integers(0, 2), st.integers(1, 60)),
-                min_size=1, max_size=25))
+@given(
+    st.lists(
+        st.tuples(st.floats(0.0, 0.05), st.integers(0, 2), st.integers(1, 60)),
+        min_size=1,
+        max_size=25,
+    )
+)
 def test_collisions_happen_exactly_when_airtimes_overlap(events):
     ch = RadioChannel(RadioParams())
     t, sched, station_free = 0.0, [], {}
@@ -104,8 +110,10 @@ def test_bit_errors_flip_bits_in_delivered_frames():
     for k in range(n):
         ch.transmit(k * 0.2, GCS, payload)
     got = ch.flush()
-    flipped = sum(int(np.unpackbits(np.frombuffer(d.data, np.uint8) ^ np.frombuffer(payload, np.uint8)).sum())
-                  for d in got)
+    flipped = sum(
+        int(np.unpackbits(np.frombuffer(d.data, np.uint8) ^ np.frombuffer(payload, np.uint8)).sum())
+        for d in got
+    )
     assert flipped == ch.stats.bits_flipped
     assert flipped / (n * 800) == pytest.approx(1e-3, rel=0.1)
     assert ch.stats.corrupted == sum(d.corrupted for d in got)

@@ -7,9 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import (
-    Telemetry,
     WINDOW_LAST,
     WINDOW_NEW_PATH,
     Guidance,
@@ -19,6 +18,7 @@ from dialect.messages import (
     PathAck,
     PathWindow,
     Result,
+    Telemetry,
     UplinkAck,
 )
 from dialect.stream import Encoder, Frame, FrameParser
@@ -37,11 +37,15 @@ STANDALONE = {"free_jitter_s": 0.0, "free_batch_len": 5, "std_interval_s": 1.0, 
 class Bench:
     """One simulated boat and a GCS that talks to it in bytes, on a simulated clock."""
 
-    def __init__(self, *, config: VehicleConfig | None = None, timeout_s: float = 5.0, seed: int = 1) -> None:
+    def __init__(
+        self, *, config: VehicleConfig | None = None, timeout_s: float = 5.0, seed: int = 1
+    ) -> None:
         # One boat alone on its channel: no random access delay, the stand-alone stream rates
         # these tests measure against (a fleet's defaults are sparser; see test_free_access).
         config = config or VehicleConfig(**STANDALONE)
-        self.sim = SimFleet(1, ORIGIN, config=config, guidance=GuidanceParams(gcs_timeout_s=timeout_s), seed=seed)
+        self.sim = SimFleet(
+            1, ORIGIN, config=config, guidance=GuidanceParams(gcs_timeout_s=timeout_s), seed=seed
+        )
         self.core = self.sim.cores[0]
         self.gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER)
         self.parser = FrameParser(datagram=True)
@@ -52,14 +56,21 @@ class Bench:
         self.core.receive(self.gcs.encode(msg), self.t)
 
     def heartbeat(self) -> None:
-        self.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+        self.send(
+            mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+        )
 
     def command(self, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))
         self.send(mav.MAVLink_command_long_message(1, 1, command, 0, *p))
 
-    def run(self, until_s: float, dt_s: float = 0.005, beacon_s: float | None = None,
-            beacon_until_s: float = math.inf) -> list[tuple[float, Frame]]:
+    def run(
+        self,
+        until_s: float,
+        dt_s: float = 0.005,
+        beacon_s: float | None = None,
+        beacon_until_s: float = math.inf,
+    ) -> list[tuple[float, Frame]]:
         """Advance to ``until_s``, polling every ``dt_s``; optional GCS heartbeat every ``beacon_s``."""
         out = []
         next_beacon = self.t
@@ -106,8 +117,11 @@ def test_heartbeat_is_an_ardupilot_boat_and_reports_arming_and_mode():
     hb = _of(frames, "HEARTBEAT")
     assert len(hb) == 2  # 1 Hz
     m = hb[0][1]
-    assert (m.type, m.autopilot, m.custom_mode) == (mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                                    RoverMode.HOLD)
+    assert (m.type, m.autopilot, m.custom_mode) == (
+        mav.MAV_TYPE_SURFACE_BOAT,
+        mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        RoverMode.HOLD,
+    )
     assert m.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
     assert m.system_status == mav.MAV_STATE_STANDBY
@@ -125,7 +139,9 @@ def test_every_command_is_answered_unknown_ones_unsupported():
     b = Bench()
     b.command(31010)  # MAV_CMD_USER_1: not implemented
     b.send(mav.MAVLink_command_int_message(1, 1, 0, 31011, 0, 0, 0, 0, 0, 0, 0, 0, 0))
-    b.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 99)  # no such Rover mode
+    b.command(
+        mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 99
+    )  # no such Rover mode
     b.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     b.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION)
     b.command(mav.MAV_CMD_REQUEST_MESSAGE, 12345)
@@ -135,14 +151,17 @@ def test_every_command_is_answered_unknown_ones_unsupported():
     assert _acks(frames, 31010) == [mav.MAV_RESULT_UNSUPPORTED]
     assert _acks(frames, 31011) == [mav.MAV_RESULT_UNSUPPORTED]
     assert _acks(frames, mav.MAV_CMD_DO_SET_MODE) == [mav.MAV_RESULT_DENIED]
-    assert _acks(frames, mav.MAV_CMD_REQUEST_MESSAGE) == [mav.MAV_RESULT_ACCEPTED, mav.MAV_RESULT_ACCEPTED,
-                                                          mav.MAV_RESULT_UNSUPPORTED]
+    assert _acks(frames, mav.MAV_CMD_REQUEST_MESSAGE) == [
+        mav.MAV_RESULT_ACCEPTED,
+        mav.MAV_RESULT_ACCEPTED,
+        mav.MAV_RESULT_UNSUPPORTED,
+    ]
     assert _acks(frames, mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES) == [mav.MAV_RESULT_ACCEPTED]
     assert _acks(frames, mav.MAV_CMD_MISSION_START) == [mav.MAV_RESULT_FAILED]
     versions = _of(frames, "AUTOPILOT_VERSION")
     assert len(versions) == 2
     assert versions[0][1].capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    (_, home), = _of(frames, "HOME_POSITION")
+    ((_, home),) = _of(frames, "HOME_POSITION")
     assert home.latitude == pytest.approx(ORIGIN.lat_deg * 1e7, abs=20)
     # Every COMMAND_ACK goes back to the GCS that asked.
     assert all(m.target_system == 255 for _, m in _of(frames, "COMMAND_ACK"))
@@ -165,7 +184,11 @@ def test_params_list_read_and_set():
     b.send(mav.MAVLink_param_request_list_message(1, 1))
     frames = b.run(1.0)
     values = {m.param_id: m.param_value for _, m in _of(frames, "PARAM_VALUE")}
-    assert values["SYSID_THISMAV"] == 1 and values["FRAME_CLASS"] == 2 and values["FS_GCS_TIMEOUT"] == 5
+    assert (
+        values["SYSID_THISMAV"] == 1
+        and values["FRAME_CLASS"] == 2
+        and values["FS_GCS_TIMEOUT"] == 5
+    )
     assert len(values) == _of(frames, "PARAM_VALUE")[0][1].param_count
     b.send(mav.MAVLink_param_set_message(1, 1, b"FS_GCS_TIMEOUT", 7.5, mav.MAV_PARAM_TYPE_REAL32))
     frames = b.run(2.0)
@@ -232,8 +255,16 @@ def test_link_plan_frames_only_inside_the_slot_with_airtime():
     b = Bench()
     b.heartbeat()
     b.run(0.3)
-    plan = LinkPlan(1, 42, sample_rate_hz=5.0, batch_len=5, cycle_s=1.0, slot_start_s=0.40, slot_len_s=0.15,
-                    std_interval_s=0.0)
+    plan = LinkPlan(
+        1,
+        42,
+        sample_rate_hz=5.0,
+        batch_len=5,
+        cycle_s=1.0,
+        slot_start_s=0.40,
+        slot_len_s=0.15,
+        std_interval_s=0.0,
+    )
     b.send(plan.to_mavlink())
     b.send(_window(5, 0, _line(10), WINDOW_NEW_PATH).to_mavlink())
     b.command(31010)
@@ -245,7 +276,7 @@ def test_link_plan_frames_only_inside_the_slot_with_airtime():
     for t, f in frames:
         k = math.floor(t - 1.0 + 1e-9)
         phase = t - 1.0 - k
-        assert 0.40 - 1e-6 <= phase and phase + _air(f) <= 0.55 + 1e-6, (t, f.message.get_type())
+        assert phase >= 0.40 - 1e-6 and phase + _air(f) <= 0.55 + 1e-6, (t, f.message.get_type())
         per_cycle[k] = per_cycle.get(k, 0.0) + _air(f)
     assert max(per_cycle.values()) <= 0.15 + 1e-6
     # Consecutive frames never overlap on the air.
@@ -268,8 +299,16 @@ def test_link_plan_frames_only_inside_the_slot_with_airtime():
 def test_link_plan_rate_and_batch_length_and_queue_for_the_next_slot():
     b = Bench()
     b.heartbeat()
-    plan = LinkPlan(1, 3, sample_rate_hz=2.5, batch_len=10, cycle_s=2.0, slot_start_s=1.0, slot_len_s=0.3,
-                    std_interval_s=0.0)
+    plan = LinkPlan(
+        1,
+        3,
+        sample_rate_hz=2.5,
+        batch_len=10,
+        cycle_s=2.0,
+        slot_start_s=1.0,
+        slot_len_s=0.3,
+        std_interval_s=0.0,
+    )
     b.send(plan.to_mavlink())
     frames = b.run(20.0, dt_s=0.002, beacon_s=2.0)
     batches = _telemetry(frames)
@@ -283,18 +322,20 @@ def test_link_plan_rate_and_batch_length_and_queue_for_the_next_slot():
     assert all(bt.status.mode == int(b.core.helm.mode) for bt in batches)
     for t, f in frames:
         phase = t % 2.0
-        assert 1.0 - 1e-6 <= phase and phase + _air(f) <= 1.3 + 1e-6
+        assert phase >= 1.0 - 1e-6 and phase + _air(f) <= 1.3 + 1e-6
 
 
 def test_link_plan_times_are_stretched_by_the_time_scale():
-    b = Bench(config=VehicleConfig(link_time_scale=10.0, **STANDALONE))  # the GCS plans in wall time at 10x
+    b = Bench(
+        config=VehicleConfig(link_time_scale=10.0, **STANDALONE)
+    )  # the GCS plans in wall time at 10x
     b.heartbeat()
     b.send(LinkPlan(1, 8, 5.0, 5, cycle_s=1.0, slot_start_s=0.4, slot_len_s=0.15).to_mavlink())
     frames = b.run(40.0, dt_s=0.01, beacon_s=10.0)
     assert frames
     for t, f in frames:
         phase = t % 10.0
-        assert 4.0 - 1e-6 <= phase and phase + _air(f) <= 5.5 + 1e-6
+        assert phase >= 4.0 - 1e-6 and phase + _air(f) <= 5.5 + 1e-6
     assert b.core.plan.cycle_s == pytest.approx(10.0)
 
 
@@ -361,7 +402,9 @@ def test_guidance_direct_then_resume_and_hold():
     b.send(_window(4, 0, _line(40, step=(0.0, 1.0)), WINDOW_NEW_PATH).to_mavlink())
     b.send(_window(4, 40, _line(40, (0.0, 40.0), (0.0, 1.0)), WINDOW_LAST).to_mavlink())
     b.run(6.0, beacon_s=1.0)
-    b.send(Guidance(1, GuidanceMode.DIRECT, speed_mps=1.5, heading_rad=0.0, valid_s=8.0).to_mavlink())
+    b.send(
+        Guidance(1, GuidanceMode.DIRECT, speed_mps=1.5, heading_rad=0.0, valid_s=8.0).to_mavlink()
+    )
     frames = b.run(14.0, beacon_s=1.0)
     acks = [UplinkAck.from_mavlink(m) for _, m in _of(frames, "OCEANO_ACK") if m.msgid == 54005]
     assert acks and acks[0].result is Result.ACCEPTED
@@ -421,14 +464,29 @@ def test_standard_mission_in_process_reaches_every_item():
     lat0, lon0 = ORIGIN.lat_deg, ORIGIN.lon_deg
     k = 111_320.0
     pts = [(0, 0), (0, 40), (35, 40), (35, 0)]  # home, then three waypoints (north, east m)
-    items = [mav.MAVLink_mission_item_int_message(
-        1, 1, i, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
-        int(round((lat0 + n / k) * 1e7)), int(round((lon0 + e / (k * math.cos(math.radians(lat0)))) * 1e7)), 0)
-        for i, (n, e) in enumerate(pts)]
+    items = [
+        mav.MAVLink_mission_item_int_message(
+            1,
+            1,
+            i,
+            mav.MAV_FRAME_GLOBAL_INT,
+            mav.MAV_CMD_NAV_WAYPOINT,
+            0,
+            1,
+            0,
+            0,
+            0,
+            0,
+            int(round((lat0 + n / k) * 1e7)),
+            int(round((lon0 + e / (k * math.cos(math.radians(lat0)))) * 1e7)),
+            0,
+        )
+        for i, (n, e) in enumerate(pts)
+    ]
     b.send(mav.MAVLink_mission_count_message(1, 1, len(items)))
     for _ in items:
         frames = b.run(b.t + 0.3, beacon_s=1.0)
-        (_, req), = _of(frames, "MISSION_REQUEST_INT")
+        ((_, req),) = _of(frames, "MISSION_REQUEST_INT")
         b.send(items[req.seq])
     frames = b.run(b.t + 0.3)
     assert [m.type for _, m in _of(frames, "MISSION_ACK")] == [mav.MAV_MISSION_ACCEPTED]

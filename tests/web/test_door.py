@@ -18,8 +18,15 @@ from yarl import URL
 
 from gcs.web import server as server_module
 from gcs.web.feed import WebFeed
-from gcs.web.guard import (FREE_FAILURES, Door, WebAccessFileError, allowed_hosts, read_accounts,
-                           read_token_file, write_token_file)
+from gcs.web.guard import (
+    FREE_FAILURES,
+    Door,
+    WebAccessFileError,
+    allowed_hosts,
+    read_accounts,
+    read_token_file,
+    write_token_file,
+)
 from gcs.web.server import WebServer
 
 TOKEN = "k" * 40
@@ -48,7 +55,9 @@ class Commander:
 
 
 async def _serve(commander=None, **door):
-    server = WebServer(WebFeed("f"), commander, max_rate_hz=50.0, door=Door(frozenset(), TOKEN, **door))
+    server = WebServer(
+        WebFeed("f"), commander, max_rate_hz=50.0, door=Door(frozenset(), TOKEN, **door)
+    )
     host, port = await server.start("127.0.0.1", 0)
     return server, f"http://{host}:{port}", port
 
@@ -68,7 +77,9 @@ async def _reply(ws, cid: int) -> dict:
 
 
 def _jar() -> aiohttp.CookieJar:
-    return aiohttp.CookieJar(unsafe=True)  # the cookies of an IP address's server, as a browser keeps them
+    return aiohttp.CookieJar(
+        unsafe=True
+    )  # the cookies of an IP address's server, as a browser keeps them
 
 
 def test_a_page_that_rebinds_its_name_to_this_server_is_refused_on_every_route() -> None:
@@ -76,23 +87,34 @@ def test_a_page_that_rebinds_its_name_to_this_server_is_refused_on_every_route()
 
     async def main() -> None:
         server, url, port = await _serve(commander)
-        rebound = {"Host": f"rebind.attacker.example:{port}", "Origin": f"http://rebind.attacker.example:{port}"}
+        rebound = {
+            "Host": f"rebind.attacker.example:{port}",
+            "Origin": f"http://rebind.attacker.example:{port}",
+        }
         async with aiohttp.ClientSession() as http:
             # Even with the token (which the attacker's page does not have): the name is not this server's.
             for headers in (rebound, {**rebound, **AUTH}):
                 with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                     async with http.ws_connect(url + "/ws", headers=headers) as ws:
-                        await ws.send_str(json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2}))
+                        await ws.send_str(
+                            json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2})
+                        )
                 assert info.value.status == 421
             for path in ("/", "/static/app.js", "/stats", f"/?token={TOKEN}"):
                 assert (await http.get(url + path, headers={"Host": rebound["Host"]})).status == 421
             # A page of another origin on this server's own name is refused too.
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
-                await http.ws_connect(url + "/ws", headers={**AUTH, "Origin": "http://rebind.attacker.example"})
+                await http.ws_connect(
+                    url + "/ws", headers={**AUTH, "Origin": "http://rebind.attacker.example"}
+                )
             assert info.value.status == 403
         assert commander.sent == []
         stats = server.stats()
-        assert stats["refused_host"] == 6 and stats["refused_origin"] == 1 and stats.get("connections", 0) == 0
+        assert (
+            stats["refused_host"] == 6
+            and stats["refused_origin"] == 1
+            and stats.get("connections", 0) == 0
+        )
         await server.stop()
 
     asyncio.run(main())
@@ -104,14 +126,18 @@ def test_without_a_login_there_is_no_socket_and_no_stats_only_the_login_form() -
     async def main() -> None:
         server, url, _ = await _serve(commander)
         async with aiohttp.ClientSession() as http:
-            with pytest.raises(aiohttp.WSServerHandshakeError) as info:  # a local process: no Origin, no login
+            with pytest.raises(
+                aiohttp.WSServerHandshakeError
+            ) as info:  # a local process: no Origin, no login
                 await http.ws_connect(url + "/ws")
             assert info.value.status == 401
             assert (await http.get(url + "/stats")).status == 401
             page = await http.get(url + "/")
             text = await page.text()
             assert page.status == 200 and '<form id="login"' in text and "app.js" not in text
-            with pytest.raises(aiohttp.WSServerHandshakeError) as info:  # a wrong token is no login either
+            with pytest.raises(
+                aiohttp.WSServerHandshakeError
+            ) as info:  # a wrong token is no login either
                 await http.ws_connect(url + "/ws", headers={"Authorization": "Bearer " + "x" * 40})
             assert info.value.status == 401
         stats = server.stats()
@@ -126,9 +152,14 @@ def test_every_response_forbids_frames_sniffing_referrers_and_caching() -> None:
     async def main() -> None:
         server, url, port = await _serve()
         async with aiohttp.ClientSession() as http:
-            responses = [await http.get(url + "/"), await http.get(url + "/", headers=AUTH),
-                         await http.get(url + "/static/app.js"), await http.get(url + "/stats", headers=AUTH),
-                         await http.get(url + "/stats"), await http.get(url + "/", headers={"Host": "evil.example"})]
+            responses = [
+                await http.get(url + "/"),
+                await http.get(url + "/", headers=AUTH),
+                await http.get(url + "/static/app.js"),
+                await http.get(url + "/stats", headers=AUTH),
+                await http.get(url + "/stats"),
+                await http.get(url + "/", headers={"Host": "evil.example"}),
+            ]
             assert [r.status for r in responses] == [200, 200, 200, 200, 401, 421]
             for r in responses:
                 csp = r.headers["Content-Security-Policy"]
@@ -138,8 +169,10 @@ def test_every_response_forbids_frames_sniffing_referrers_and_caching() -> None:
                 assert r.headers["X-Content-Type-Options"] == "nosniff"
                 assert r.headers["Referrer-Policy"] == "same-origin"
                 assert r.headers["Cache-Control"] == "no-store"
-            assert f"connect-src 'self' ws://127.0.0.1:{port} wss://127.0.0.1:{port};" in \
-                responses[1].headers["Content-Security-Policy"]
+            assert (
+                f"connect-src 'self' ws://127.0.0.1:{port} wss://127.0.0.1:{port};"
+                in responses[1].headers["Content-Security-Policy"]
+            )
         await server.stop()
 
     asyncio.run(main())
@@ -152,7 +185,9 @@ def test_the_token_url_sets_a_strict_session_cookie_and_the_cookie_commands() ->
         server, url, port = await _serve(commander)
         async with aiohttp.ClientSession(cookie_jar=_jar()) as http:
             r = await http.get(url + f"/?token={TOKEN}", allow_redirects=False)
-            assert r.status == 303 and r.headers["Location"] == "/"  # the token leaves the address bar
+            assert (
+                r.status == 303 and r.headers["Location"] == "/"
+            )  # the token leaves the address bar
             cookie = r.headers["Set-Cookie"]
             assert cookie.startswith(f"oceano_session_{port}=") and TOKEN not in cookie
             assert "HttpOnly" in cookie and "SameSite=Strict" in cookie
@@ -160,12 +195,20 @@ def test_the_token_url_sets_a_strict_session_cookie_and_the_cookie_commands() ->
             assert (await http.get(url + "/stats")).status == 200
             async with http.ws_connect(url + "/ws", headers={"Origin": url}) as ws:
                 hello = await _hello(ws)
-                assert hello["role"] == "operator" and hello["user"] == "token" and "hold" in hello["verbs"]
-                await ws.send_str(json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2}))
+                assert (
+                    hello["role"] == "operator"
+                    and hello["user"] == "token"
+                    and "hold" in hello["verbs"]
+                )
+                await ws.send_str(
+                    json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2})
+                )
                 assert (await _reply(ws, 1))["envelope"]["ok"] is True
             # Logging out ends the session: the same cookie opens nothing any more.
             sid = http.cookie_jar.filter_cookies(URL(url))[f"oceano_session_{port}"].value
-            assert (await http.post(url + "/logout", headers={"Origin": url}, allow_redirects=False)).status == 303
+            assert (
+                await http.post(url + "/logout", headers={"Origin": url}, allow_redirects=False)
+            ).status == 303
         async with aiohttp.ClientSession(cookies={f"oceano_session_{port}": sid}) as http:
             assert (await http.get(url + "/stats")).status == 401
         assert commander.sent == [{"verb": "hold", "vessel": 2}]
@@ -184,24 +227,46 @@ def test_accounts_log_in_by_form_from_this_page_only_and_a_reader_cannot_command
         async with aiohttp.ClientSession(cookie_jar=_jar()) as http:
             # A form posted by another site (or by no browser) logs nobody in.
             assert (await http.post(url + "/login", data=form, allow_redirects=False)).status == 403
-            assert (await http.post(url + "/login", data=form, headers={"Origin": "http://evil.example"},
-                                    allow_redirects=False)).status == 403
-            bad = await http.post(url + "/login", data={"user": "rob", "password": "nope"}, headers={"Origin": url})
-            assert bad.status == 401 and "Wrong token, or wrong user or password." in await bad.text()
-            ok = await http.post(url + "/login", data=form, headers={"Origin": url}, allow_redirects=False)
+            assert (
+                await http.post(
+                    url + "/login",
+                    data=form,
+                    headers={"Origin": "http://evil.example"},
+                    allow_redirects=False,
+                )
+            ).status == 403
+            bad = await http.post(
+                url + "/login", data={"user": "rob", "password": "nope"}, headers={"Origin": url}
+            )
+            assert (
+                bad.status == 401 and "Wrong token, or wrong user or password." in await bad.text()
+            )
+            ok = await http.post(
+                url + "/login", data=form, headers={"Origin": url}, allow_redirects=False
+            )
             assert ok.status == 303
             async with http.ws_connect(url + "/ws") as ws:
                 hello = await _hello(ws)
                 assert hello["role"] == "reader" and hello["user"] == "rob" and hello["verbs"] == []
-                await ws.send_str(json.dumps({"t": "command", "id": 5, "verb": "hold", "vessel": 1}))
+                await ws.send_str(
+                    json.dumps({"t": "command", "id": 5, "verb": "hold", "vessel": 1})
+                )
                 refused = await _reply(ws, 5)
                 assert "may watch, not command" in refused["envelope"]["error"]["message"]
         async with aiohttp.ClientSession(cookie_jar=_jar()) as http:
-            await http.post(url + "/login", data={"user": "ann", "password": "ann-pw-1"}, headers={"Origin": url})
+            await http.post(
+                url + "/login",
+                data={"user": "ann", "password": "ann-pw-1"},
+                headers={"Origin": url},
+            )
             async with http.ws_connect(url + "/ws") as ws:
                 assert (await _hello(ws))["verbs"] == list(server_module.WEB_VERBS)
         stats = server.stats()
-        assert stats["refused_csrf"] == 1 and stats["refused_origin"] == 1 and stats["refused_read_only"] == 1
+        assert (
+            stats["refused_csrf"] == 1
+            and stats["refused_origin"] == 1
+            and stats["refused_read_only"] == 1
+        )
         assert stats["logins"] == 2 and stats["login_failed"] == 1 and commander.sent == []
         await server.stop()
 
@@ -214,7 +279,10 @@ def test_an_ended_login_commands_no_more_and_a_logout_closes_its_sockets() -> No
 
     async def main() -> None:
         server, url, _ = await _serve(commander, clock=clock, session_ttl_s=60.0)
-        async with aiohttp.ClientSession(cookie_jar=_jar()) as a, aiohttp.ClientSession(cookie_jar=_jar()) as b:
+        async with (
+            aiohttp.ClientSession(cookie_jar=_jar()) as a,
+            aiohttp.ClientSession(cookie_jar=_jar()) as b,
+        ):
             await a.get(url + f"/?token={TOKEN}")
             async with a.ws_connect(url + "/ws") as ws_a:
                 await _hello(ws_a)
@@ -223,13 +291,29 @@ def test_an_ended_login_commands_no_more_and_a_logout_closes_its_sockets() -> No
                 async with b.ws_connect(url + "/ws") as ws_b:
                     await _hello(ws_b)
                     clock.now_s += 31.0  # a's login is 61 s old: past its 60 s; b's is 31 s
-                    await ws_a.send_str(json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 1}))
-                    assert "login has ended" in (await _reply(ws_a, 1))["envelope"]["error"]["message"]
-                    assert (await ws_a.receive(timeout=10)).type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED)
-                    await ws_b.send_str(json.dumps({"t": "command", "id": 2, "verb": "hold", "vessel": 2}))
+                    await ws_a.send_str(
+                        json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 1})
+                    )
+                    assert (
+                        "login has ended" in (await _reply(ws_a, 1))["envelope"]["error"]["message"]
+                    )
+                    assert (await ws_a.receive(timeout=10)).type in (
+                        aiohttp.WSMsgType.CLOSE,
+                        aiohttp.WSMsgType.CLOSED,
+                    )
+                    await ws_b.send_str(
+                        json.dumps({"t": "command", "id": 2, "verb": "hold", "vessel": 2})
+                    )
                     assert (await _reply(ws_b, 2))["envelope"]["ok"] is True
-                    assert (await b.post(url + "/logout", headers={"Origin": url}, allow_redirects=False)).status == 303
-                    assert (await ws_b.receive(timeout=10)).type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED)
+                    assert (
+                        await b.post(
+                            url + "/logout", headers={"Origin": url}, allow_redirects=False
+                        )
+                    ).status == 303
+                    assert (await ws_b.receive(timeout=10)).type in (
+                        aiohttp.WSMsgType.CLOSE,
+                        aiohttp.WSMsgType.CLOSED,
+                    )
         stats = server.stats()
         assert stats["refused_login_ended"] == 1 and stats["closed_logged_out"] == 1
         assert commander.sent == [{"verb": "hold", "vessel": 2}]
@@ -244,8 +328,10 @@ def test_a_token_guesser_is_slowed_per_address_and_counted() -> None:
     async def main() -> None:
         server, url, _ = await _serve(Commander(), clock=clock)
         async with aiohttp.ClientSession() as http:
-            codes = [(await http.get(url + f"/?token=guess{n:035d}", allow_redirects=False)).status
-                     for n in range(FREE_FAILURES + 3)]
+            codes = [
+                (await http.get(url + f"/?token=guess{n:035d}", allow_redirects=False)).status
+                for n in range(FREE_FAILURES + 3)
+            ]
             assert codes == [401] * FREE_FAILURES + [429] * 3
             # While it waits, even the right token is not looked at.
             locked = await http.get(url + f"/?token={TOKEN}", allow_redirects=False)
@@ -253,11 +339,17 @@ def test_a_token_guesser_is_slowed_per_address_and_counted() -> None:
             # Another address is not held up by this one's guesses.
             other = aiohttp.TCPConnector(local_addr=("127.0.0.2", 0))
             async with aiohttp.ClientSession(connector=other) as http2:
-                assert (await http2.get(url + f"/?token={TOKEN}", allow_redirects=False)).status == 303
+                assert (
+                    await http2.get(url + f"/?token={TOKEN}", allow_redirects=False)
+                ).status == 303
             clock.now_s += 1.0  # the first wait is 1 s; then the right token gets in
             assert (await http.get(url + f"/?token={TOKEN}", allow_redirects=False)).status == 303
         stats = server.stats()
-        assert stats["login_failed"] == FREE_FAILURES and stats["refused_throttled"] == 4 and stats["logins"] == 2
+        assert (
+            stats["login_failed"] == FREE_FAILURES
+            and stats["refused_throttled"] == 4
+            and stats["logins"] == 2
+        )
         await server.stop()
 
     asyncio.run(main())
@@ -281,10 +373,15 @@ def test_a_full_house_of_anonymous_sockets_never_refuses_a_logged_in_operator(mo
             assert info.value.status == 503
             async with http.ws_connect(url + "/ws", headers=AUTH) as ws:
                 assert (await _hello(ws))["role"] == "operator"
-                await ws.send_str(json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2}))
+                await ws.send_str(
+                    json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2})
+                )
                 assert (await _reply(ws, 1))["envelope"]["ok"] is True
                 # The oldest anonymous socket made the room; the others are still open.
-                assert (await idle[0].receive(timeout=10)).type in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED)
+                assert (await idle[0].receive(timeout=10)).type in (
+                    aiohttp.WSMsgType.CLOSE,
+                    aiohttp.WSMsgType.CLOSED,
+                )
                 assert server.stats()["clients"] == 4
             for ws in idle:
                 await ws.close()
@@ -307,7 +404,9 @@ def test_anonymous_sockets_are_capped_per_address_and_one_login_per_session(monk
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                 await http.ws_connect(url + "/ws")
             assert info.value.status == 429
-            async with aiohttp.ClientSession(connector=aiohttp.TCPConnector(local_addr=("127.0.0.2", 0))) as http2:
+            async with aiohttp.ClientSession(
+                connector=aiohttp.TCPConnector(local_addr=("127.0.0.2", 0))
+            ) as http2:
                 async with http2.ws_connect(url + "/ws") as ws:
                     assert (await _hello(ws))["role"] == "reader"
             open_ += [await http.ws_connect(url + "/ws", headers=AUTH) for _ in range(2)]
@@ -328,7 +427,10 @@ def test_a_socket_that_answers_no_ping_is_closed_and_counted(monkeypatch) -> Non
 
     async def main() -> None:
         server, url, _ = await _serve()
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH, autoping=False) as ws:
+        async with (
+            aiohttp.ClientSession() as http,
+            http.ws_connect(url + "/ws", headers=AUTH, autoping=False) as ws,
+        ):
             kinds = []
             while not kinds or kinds[-1] not in (aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED):
                 kinds.append((await ws.receive(timeout=10)).type)  # the pings go unanswered
@@ -342,15 +444,36 @@ def test_a_socket_that_answers_no_ping_is_closed_and_counted(monkeypatch) -> Non
 # ---------------------------------------------------------------------- the pure rules
 def test_the_allowed_hosts_are_the_listen_address_its_loopback_names_and_the_given_ones() -> None:
     door = Door(allowed_hosts("127.0.0.1", 8080, ["console.example", "boat.lan:443"]))
-    for host in ("127.0.0.1:8080", "localhost:8080", "LOCALHOST:8080", "[::1]:8080", "console.example:8080",
-                 "boat.lan:443"):
+    for host in (
+        "127.0.0.1:8080",
+        "localhost:8080",
+        "LOCALHOST:8080",
+        "[::1]:8080",
+        "console.example:8080",
+        "boat.lan:443",
+    ):
         assert door.host_ok(host), host
-    for host in ("127.0.0.1:8081", "rebind.attacker.example:8080", "127.0.0.1", "boat.lan:8080", "",
-                 "user@127.0.0.1:8080", "127.0.0.1:8080/x", "127.0.0.1:99999", None):
+    for host in (
+        "127.0.0.1:8081",
+        "rebind.attacker.example:8080",
+        "127.0.0.1",
+        "boat.lan:8080",
+        "",
+        "user@127.0.0.1:8080",
+        "127.0.0.1:8080/x",
+        "127.0.0.1:99999",
+        None,
+    ):
         assert not door.host_ok(host), host
     assert door.origin_ok("http://localhost:8080") and door.origin_ok("https://boat.lan")
-    for origin in ("null", "http://localhost:8081", "file://", "ws://localhost:8080", "http://evil.example:8080",
-                   "http://localhost:8080/page"):
+    for origin in (
+        "null",
+        "http://localhost:8081",
+        "file://",
+        "ws://localhost:8080",
+        "http://evil.example:8080",
+        "http://localhost:8080/page",
+    ):
         assert not door.origin_ok(origin), origin
     assert allowed_hosts("10.0.0.5", 80, []) == frozenset({("10.0.0.5", 80)})
     with pytest.raises(ValueError, match="--allow-host 'a:b'"):
@@ -367,11 +490,23 @@ def test_sessions_expire_and_are_bounded() -> None:
     from gcs.web import guard
 
     ann = door.open_session(guard.Session("ann", True, clock.now_s + 60.0))
-    sids = [door.open_session(door.login("a", token=TOKEN)) for _ in range(guard.MAX_SESSIONS_PER_USER + 1)]
+    sids = [
+        door.open_session(door.login("a", token=TOKEN))
+        for _ in range(guard.MAX_SESSIONS_PER_USER + 1)
+    ]
     # One user's flood of logins ends its own oldest session, not another user's.
-    assert door.session(sids[0]) is None and door.session(sids[1]) is not None and door.session(ann).user == "ann"
-    users = [door.open_session(guard.Session(f"u{n}", False, clock.now_s + 60.0)) for n in range(guard.MAX_SESSIONS)]
-    assert door.session(ann) is None and door.session(users[0]) is not None  # and all of them are bounded
+    assert (
+        door.session(sids[0]) is None
+        and door.session(sids[1]) is not None
+        and door.session(ann).user == "ann"
+    )
+    users = [
+        door.open_session(guard.Session(f"u{n}", False, clock.now_s + 60.0))
+        for n in range(guard.MAX_SESSIONS)
+    ]
+    assert (
+        door.session(ann) is None and door.session(users[0]) is not None
+    )  # and all of them are bounded
 
 
 def test_secret_files_readable_by_others_are_refused(tmp_path) -> None:
@@ -385,8 +520,11 @@ def test_secret_files_readable_by_others_are_refused(tmp_path) -> None:
     accounts = tmp_path / "accounts"
     accounts.write_text("# browsers\nann:pw:with:colons\nrob:reader:rpw\nops:operator:reader:x\n")
     os.chmod(accounts, 0o600)
-    assert read_accounts(accounts) == {"ann": ("operator", "pw:with:colons"), "rob": ("reader", "rpw"),
-                                       "ops": ("operator", "reader:x")}
+    assert read_accounts(accounts) == {
+        "ann": ("operator", "pw:with:colons"),
+        "rob": ("reader", "rpw"),
+        "ops": ("operator", "reader:x"),
+    }
     accounts.write_text("ann\n")
     with pytest.raises(WebAccessFileError, match="line 1: expected user:password"):
         read_accounts(accounts)

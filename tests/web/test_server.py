@@ -24,7 +24,9 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
 def _state(vid: int, t: float) -> Received:
-    data = json.dumps({"schema": "oceano.state/1", "vessel": vid, "t_s": t, "x_m": t, "y_m": 0.0}).encode()
+    data = json.dumps(
+        {"schema": "oceano.state/1", "vessel": vid, "t_s": t, "x_m": t, "y_m": 0.0}
+    ).encode()
     return Received("sub", f"oceano/f/vessel/{vid}/state", data, int(t * 1e9))
 
 
@@ -47,7 +49,10 @@ def test_a_browser_gets_hello_and_snapshot_then_updates() -> None:
     async def main() -> None:
         feed, server, url = await _serve(None)
         server.publish(feed.handle(_state(1, 1.0), 0.0)[0])
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
+        async with (
+            aiohttp.ClientSession() as http,
+            http.ws_connect(url + "/ws", headers=AUTH) as ws,
+        ):
             first = json.loads((await ws.receive(timeout=10)).data)
             assert [m["t"] for m in first] == ["hello", "access", "owners", "track", "state"]
             assert first[0]["fleet"] == "f" and first[0]["verbs"] == []
@@ -67,7 +72,9 @@ def test_a_socket_from_another_origin_is_refused() -> None:
         _, server, url = await _serve(None)
         async with aiohttp.ClientSession() as http:
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
-                await http.ws_connect(url + "/ws", headers={**AUTH, "Origin": "http://evil.example"})
+                await http.ws_connect(
+                    url + "/ws", headers={**AUTH, "Origin": "http://evil.example"}
+                )
             assert info.value.status == 403
         assert server.stats()["refused_origin"] == 1
         await server.stop()
@@ -89,9 +96,14 @@ def test_commands_are_passed_on_and_answered_and_bad_input_is_refused_and_counte
 
     async def main() -> None:
         _, server, url = await _serve(commander)
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
+        async with (
+            aiohttp.ClientSession() as http,
+            http.ws_connect(url + "/ws", headers=AUTH) as ws,
+        ):
             await ws.receive(timeout=10)
-            await ws.send_str(json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2, "extra": "x"}))
+            await ws.send_str(
+                json.dumps({"t": "command", "id": 1, "verb": "hold", "vessel": 2, "extra": "x"})
+            )
             reply = await _until(ws, lambda m: m["t"] == "reply")
             assert reply["id"] == 1 and reply["envelope"]["ok"] is True
             assert sent == [{"verb": "hold", "vessel": 2}]  # unknown fields are not passed on
@@ -102,7 +114,9 @@ def test_commands_are_passed_on_and_answered_and_bad_input_is_refused_and_counte
             refused = await _until(ws, lambda m: m["t"] == "reply" and m["id"] == 3)
             assert refused["envelope"]["error"]["type"] == "WebInputRefused"
             for n in range(MAX_IN_FLIGHT + 1):
-                await ws.send_str(json.dumps({"t": "command", "id": 10 + n, "verb": "start", "vessel": 1}))
+                await ws.send_str(
+                    json.dumps({"t": "command", "id": 10 + n, "verb": "start", "vessel": 1})
+                )
             busy = await _until(ws, lambda m: m["t"] == "reply" and m["id"] == 10 + MAX_IN_FLIGHT)
             assert "still unanswered" in busy["envelope"]["error"]["message"]
             release.set()
@@ -114,7 +128,11 @@ def test_commands_are_passed_on_and_answered_and_bad_input_is_refused_and_counte
             await _until(ws, lambda m: m["t"] == "reply" and m["id"] == 99)
         stats = server.stats()
         assert stats["refused_verb"] == 1 and stats["refused_in_flight"] == 1
-        assert stats["refused_not_json"] == 1 and stats["refused_bad_id"] == 1 and stats["refused_binary"] == 1
+        assert (
+            stats["refused_not_json"] == 1
+            and stats["refused_bad_id"] == 1
+            and stats["refused_binary"] == 1
+        )
         assert stats["commands"] == 3 + MAX_IN_FLIGHT and stats["commands_failed"] == 1
         await server.stop()
 
@@ -128,7 +146,10 @@ def test_a_browser_past_the_bound_is_refused_and_counted(monkeypatch) -> None:
 
     async def main() -> None:
         _, server, url = await _serve(None)
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
+        async with (
+            aiohttp.ClientSession() as http,
+            http.ws_connect(url + "/ws", headers=AUTH) as ws,
+        ):
             await ws.receive(timeout=10)
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                 await http.ws_connect(url + "/ws", headers=AUTH)
@@ -145,12 +166,17 @@ def test_a_commander_that_fails_still_answers_the_browser() -> None:
 
     async def main() -> None:
         _, server, url = await _serve(commander)
-        async with aiohttp.ClientSession() as http, http.ws_connect(url + "/ws", headers=AUTH) as ws:
+        async with (
+            aiohttp.ClientSession() as http,
+            http.ws_connect(url + "/ws", headers=AUTH) as ws,
+        ):
             await ws.receive(timeout=10)
             await ws.send_str(json.dumps({"t": "command", "id": 7, "verb": "status"}))
             reply = await _until(ws, lambda m: m["t"] == "reply")
-            assert reply["envelope"] == {"ok": False, "error": {"type": "RuntimeError",
-                                                                "message": "the executor is gone"}}
+            assert reply["envelope"] == {
+                "ok": False,
+                "error": {"type": "RuntimeError", "message": "the executor is gone"},
+            }
         assert server.stats()["command_error:RuntimeError"] == 1
         await server.stop()
 
