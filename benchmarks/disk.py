@@ -31,7 +31,8 @@ sys.path.insert(
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.store import WAL_MAX_BYTES, PathRecord, Store, VesselRecord
+from gcs.core.records import PathRecord, VesselRecord
+from gcs.store import WAL_MAX_BYTES, Store
 from gcs.tlog import TlogWriter, tlog_files
 
 

@@ -6,7 +6,7 @@ wall clock in; :meth:`FleetView.render` turns the latest state, link and path of
 vessel into a fixed-width table. Payloads of an unknown schema (another version, another
 kind), keys outside the fleet's key space and non-object payloads are counted and ignored,
 so a newer GCS never crashes an older console. The fields read are listed in
-:mod:`gcs.bus.payloads`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
+:mod:`gcs.schemas`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
 vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*/alive``)
 so the table can say which fleets are there: a console started with the wrong ``--fleet``
 says so instead of showing an empty table. With several GCS processes on the mesh
@@ -28,10 +28,10 @@ from typing import Any
 from gcs.bus.client import (
     FleetsSeen,
     GcsPresence,
-    Presence,
     PresenceSynced,
     Received,
     SourceMatching,
+    VesselPresence,
     WatchEvent,
 )
 from gcs.bus.keys import (
@@ -44,8 +44,8 @@ from gcs.bus.keys import (
     parse_vessel_key,
 )
 from gcs.bus.mesh import Claim, winners
-from gcs.bus.payloads import SCHEMAS, SURVEY_SCHEMAS
 from dialect.units import compass_deg as _compass_deg
+from gcs.schemas import SCHEMAS, SURVEY_SCHEMAS
 from gcs.vessel_id import network_of
 
 _COLUMNS = (
@@ -71,7 +71,7 @@ GCS_EVENTS_SHOWN = 4
 
 
 @dataclass
-class VesselView:
+class WatchedVessel:
     """What the console knows about one vessel (keyed by vessel id, :mod:`gcs.vessel_id`)."""
 
     vessel: int
@@ -143,7 +143,7 @@ class FleetView:
     def __init__(self, fleet: str = "default", stale_after_s: float = 5.0) -> None:
         self.fleet = check_fleet(fleet)
         self.stale_after_s = float(stale_after_s)
-        self.vessels: dict[int, VesselView] = {}
+        self.vessels: dict[int, WatchedVessel] = {}
         #: Ignored payloads by reason: ``schema:<value>``, ``foreign_key``, ``not_object``,
         #: ``stale`` (older than the one held).
         self.ignored: Counter[str] = Counter()
@@ -161,10 +161,10 @@ class FleetView:
         #: What happened among the GCS processes, newest last (takeovers, a GCS gone).
         self.gcs_events: list[str] = []
 
-    def _vessel(self, vid: int) -> VesselView:
+    def _vessel(self, vid: int) -> WatchedVessel:
         view = self.vessels.get(vid)
         if view is None:
-            view = self.vessels[vid] = VesselView(vid)
+            view = self.vessels[vid] = WatchedVessel(vid)
         return view
 
     def apply(self, key: str, payload: Any, now_s: float, stamp: int | None = None) -> bool:
@@ -322,7 +322,7 @@ class FleetView:
         )
         return f"no vessel of fleet {self.fleet!r}; fleets on the bus: {fleets}"
 
-    def status(self, view: VesselView, now_s: float) -> str:
+    def status(self, view: WatchedVessel, now_s: float) -> str:
         """``alive``, ``lost``, ``stale`` (token held, data old) or ``-`` (not known yet).
 
         ``lost``: the token was withdrawn, or there is none after :meth:`presence_synced`,
@@ -337,7 +337,7 @@ class FleetView:
         return "alive" if view.alive else "-"
 
     @staticmethod
-    def mission(view: VesselView) -> str:
+    def mission(view: WatchedVessel) -> str:
         """``index/total pct%`` of the mission, or ``pct%``, or ``-``.
 
         Read from the state's ``mission`` object (``current_index``, ``total``,
@@ -362,7 +362,7 @@ class FleetView:
             return f"{int(index)}/{int(total)} {pct:3.0f}%"
         return "-" if progress is None else f"{100.0 * progress:.0f}%"
 
-    def row(self, view: VesselView, now_s: float) -> tuple[str, ...]:
+    def row(self, view: WatchedVessel, now_s: float) -> tuple[str, ...]:
         """The table cells of one vessel, formatted, in :data:`_COLUMNS` order."""
         s = view.state
         heading = _num(s, "heading_rad")
@@ -476,7 +476,7 @@ class ConsoleFeed:
             self._record(
                 out, {"key": event.key, "via": event.via, "payload": payload, "recv_wall_s": now_s}
             )
-        elif isinstance(event, Presence):
+        elif isinstance(event, VesselPresence):
             if view.liveliness(event.key, event.alive):
                 self._record(
                     out,

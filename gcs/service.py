@@ -6,7 +6,7 @@ logged: a tlog holds frames); the core's actions are carried out here (frames to
 payloads to Zenoh, liveliness tokens, log lines). Operator commands arrive on a Zenoh thread
 and are handed to the event loop, so the core is only ever touched from one thread.
 
-A link of kind ``standard`` is a MAVSDK instance (:class:`gcs.standard.StandardLink`) that
+A link of kind ``standard`` is a MAVSDK instance (:class:`gcs.standard.mavsdk.StandardLink`) that
 listens on the link's URL and drives the stock autopilots it finds, as tasks in this loop:
 their samples go to :meth:`GcsCore.ingest_samples`, the core's :class:`~gcs.core.Drive`
 actions to their command queues. MAVSDK owns that socket, so the tlog holds no frames of
@@ -28,7 +28,6 @@ from typing import Any
 
 from planner.files import TRUSTED, FileAccess
 
-from .bus.payloads import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .config import GcsConfig
 from .core import Alive, CommandError, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .core.downlink import plan_summary
@@ -37,6 +36,7 @@ from .files import OperatorFiles, allowed_folders
 from .link.transports import Link, UdpLink, is_datagram, open_link
 from .linkplan import price_batches
 from .lograte import RateLimitedLog
+from .schemas import SCHEMA_GNSS, SCHEMA_SAMPLE
 from .tlog import TlogWriter
 from .vessel_id import split, vessel_id
 
@@ -237,7 +237,7 @@ class GcsService:
             )
 
     def _open_standard(self, name: str, url: str, network: int) -> None:
-        from .standard import StandardLink, VesselIO, transfer_timeout_s
+        from .standard.mavsdk import StandardLink, VesselIO, transfer_timeout_s
 
         def vid(sysid: int) -> int:
             return vessel_id(network, sysid)
@@ -391,7 +391,7 @@ class GcsService:
                 if self.bus is not None and not self._standing_by:
                     (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.vid)
             elif isinstance(a, Drive):
-                from .standard import StandardOp
+                from .standard.mavsdk import StandardOp
 
                 network, sysid = split(a.vid)
                 ops = self._standard_ops.setdefault(network, {})

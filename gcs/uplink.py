@@ -6,14 +6,14 @@ protocol's recommendations (1.5 s for an acknowledgement, 5 retries) stretched b
 a vessel answers only in its own slot, so an acknowledgement can take a whole cycle plus the
 frames' airtime, and the timeout is never shorter than that. :class:`PathUplink` is the oceano
 boat's :class:`gcs.core.mission.MissionUplink`; :class:`MissionBook` is the bookkeeping every
-mission uplink shares (its counters and its durable record).
+mission uplink shares (its counters), :class:`StoredPath` what a mission resumes from.
 """
 
 from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
@@ -23,9 +23,6 @@ from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, 
 from planner import GeoOrigin
 
 from .errors import UplinkError
-
-if TYPE_CHECKING:
-    from .store import PathRecord
 
 
 @dataclass(frozen=True)
@@ -74,8 +71,28 @@ class PathProgress:
     total: int
 
 
+class StoredPath(Protocol):
+    """What a mission resumes from: a stored path and its progress (a ``PathRecord``)."""
+
+    @property
+    def path_id(self) -> int: ...
+
+    @property
+    def points(self) -> np.ndarray:
+        """(M, 3): x m, y m (local ENU), speed m/s."""
+
+    @property
+    def held_first(self) -> int: ...
+
+    @property
+    def held_end(self) -> int: ...
+
+    @property
+    def current_index(self) -> int: ...
+
+
 class MissionBook:
-    """Counters and the durable record, kept alike by every mission uplink (a mixin)."""
+    """Counters kept alike by every mission uplink (a mixin)."""
 
     path_id: int
     points: np.ndarray
@@ -95,13 +112,6 @@ class MissionBook:
             "failures": self.failures,
             "last_ack_delay_s": self.last_ack_delay_s,
         }
-
-    def to_record(self, payload: dict) -> PathRecord:
-        from .store import PathRecord
-
-        return PathRecord(
-            self.path_id, self.points, self.held_first, self.held_end, self.current_index, payload
-        )
 
 
 #: :meth:`PathUplink.start_near`: how far from the path (m) and how far along it (points) a
@@ -187,7 +197,7 @@ class PathUplink(MissionBook):
         )
 
     @classmethod
-    def from_record(cls, sysid: int, record: PathRecord, settings: MissionSettings) -> PathUplink:
+    def from_record(cls, sysid: int, record: StoredPath, settings: MissionSettings) -> PathUplink:
         """Resume a stored path: the vessel holds ``held_first..held_end`` and is at ``current_index``."""
         up = cls(
             sysid,

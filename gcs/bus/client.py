@@ -231,7 +231,7 @@ class Received:
 
 
 @dataclass(frozen=True)
-class Presence:
+class VesselPresence:
     """A vessel's liveliness token ``key`` appeared (``alive``) or went."""
 
     key: str
@@ -273,7 +273,13 @@ class QueryDone:
 
 
 WatchEvent = (
-    Received | Presence | GcsPresence | PresenceSynced | FleetsSeen | SourceMatching | QueryDone
+    Received
+    | VesselPresence
+    | GcsPresence
+    | PresenceSynced
+    | FleetsSeen
+    | SourceMatching
+    | QueryDone
 )
 
 
@@ -336,7 +342,7 @@ class FleetWatch:
         )
         self.session.liveliness().declare_subscriber(
             every_vessel(self.fleet, ALIVE),
-            lambda s: put(Presence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
+            lambda s: put(VesselPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
             history=True,
         )
         self.session.liveliness().declare_subscriber(  # which GCS owns which network (gcs.bus.mesh)
@@ -359,7 +365,7 @@ class FleetWatch:
         self.ask(KINDS)
         self._query(
             self.session.liveliness().get(every_vessel(self.fleet, ALIVE), timeout=self.timeout_s),
-            lambda r: Presence(str(r.ok.key_expr), True),
+            lambda r: VesselPresence(str(r.ok.key_expr), True),
             PresenceSynced,
         )
         return self

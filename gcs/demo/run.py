@@ -22,7 +22,7 @@ X times faster than the wall clock (the radio's baud rate is scaled with them), 
 slots and timeouts keep their meaning in simulated seconds; ``duration_s`` is simulated too:
 the boats are given it (``oceano sim --duration``) and stop on their own clock, which ends the run.
 
-While it runs, :func:`run_demo` hands a :class:`Progress` to its caller every half wall second
+While it runs, :func:`run_demo` hands a :class:`DemoProgress` to its caller every half wall second
 (the CLI draws it); setting the ``stop`` event it is given (the CLI's Ctrl-C or SIGTERM: a
 :class:`StopRequest`, which says which) ends the run as running out of time does: the fleet is
 stopped, then the summary and the plots are written of what ran. A KeyboardInterrupt instead (the
@@ -43,8 +43,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs.bus.payloads import SCHEMA_STATE
 from gcs.errors import DemoError
+from gcs.schemas import SCHEMA_STATE
 from planner import bundled_mission_path
 
 from .analysis import summarise
@@ -136,7 +136,7 @@ class BoatProgress:
 
 
 @dataclass(frozen=True)
-class Progress:
+class DemoProgress:
     """How far a demo run has got: the boats' clock, the limit, each boat's mission."""
 
     simulated_s: float  # the boats' time (the latest fused state's), simulated seconds
@@ -293,7 +293,7 @@ def _progress(
     latest: dict[int, dict],
     table: str | None,
     survey_coverage: float | None = None,
-) -> Progress:
+) -> DemoProgress:
     boats = tuple(
         BoatProgress(
             s,
@@ -303,7 +303,7 @@ def _progress(
         for s, p in sorted(latest.items())
     )
     sim_s = max((float(p["t_s"]) for p in latest.values()), default=0.0)
-    return Progress(
+    return DemoProgress(
         sim_s, cfg.duration_s, boats, cfg.boats + cfg.standard_boats, table, survey_coverage
     )
 
@@ -316,7 +316,7 @@ _GRACE_WALL_S = 15.0
 def run_demo(
     cfg: DemoConfig,
     log: Callable[[str], None] = print,
-    on_progress: Callable[[Progress], None] | None = None,
+    on_progress: Callable[[DemoProgress], None] | None = None,
     stop: StopRequest | None = None,
 ) -> dict:
     """Run the whole demo; return the summary (also written to ``cfg.summary_path``).
@@ -327,7 +327,7 @@ def run_demo(
     log : callable
         Gets a line for each thing that happens (the end of the run, plots that failed).
     on_progress : callable, optional
-        Gets a :class:`Progress` every half wall second.
+        Gets a :class:`DemoProgress` every half wall second.
     stop : StopRequest, optional
         Set it to end the run early (the summary still comes, ``ended`` = its ``how``).
 

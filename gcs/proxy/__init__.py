@@ -9,7 +9,7 @@
 mission's end, DO_CHANGE_SPEED, PROTOCOL_VERSION); :mod:`gcs.proxy.params` the parameters.
 """
 
-from .core import Datagram, Fleet, ProxyCore, ProxyStats
+from .core import Datagram, ProxyCore, ProxyFleet, ProxyStats
 from .fleet import CoreFleet
 from .signing import ProxySigning
 from .telemetry import VesselView
@@ -17,8 +17,8 @@ from .telemetry import VesselView
 __all__ = [
     "CoreFleet",
     "Datagram",
-    "Fleet",
     "ProxyCore",
+    "ProxyFleet",
     "ProxySigning",
     "ProxyStats",
     "VesselView",

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import dialect as mav
 from dialect.messages import GCS_SYSTEM_ID
+from dialect.params import Param, param_name
 from dialect.units import G_MPS2
 
 from ..errors import CommandError
@@ -53,13 +54,6 @@ from ..errors import CommandError
 SETTABLE = {"OCN_RATE_HZ": "rate_hz", "OCN_CYCLE_S": "cycle_s"}
 MIS_DONE_HOLD = 0  # MIS_DONE_BEHAVE: HOLD at the mission's end (ArduPilot Rover's default)
 _I8, _I16, _I32 = mav.MAV_PARAM_TYPE_INT8, mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_INT32
-
-
-@dataclass(frozen=True)
-class Param:
-    name: str
-    value: float
-    type: int = mav.MAV_PARAM_TYPE_REAL32
 
 
 def vessel_params(
@@ -83,11 +77,6 @@ def vessel_params(
         Param("OCN_RATE_HZ", float(rate_hz)),
         Param("OCN_CYCLE_S", float(cycle_s)),
     )
-
-
-def param_name(m) -> str:
-    name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
-    return name.rstrip("\0")
 
 
 def value_message(params: tuple[Param, ...], index: int) -> mav.MAVLink_param_value_message:
@@ -137,7 +126,7 @@ def answer(
     table, or raises :class:`gcs.errors.CommandError` (the value refused)."""
     if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
         return ParamAnswer(tuple(value_message(params, i) for i in range(len(params))))
-    name = param_name(m)
+    name = param_name(m.param_id)
     index = m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1
     i = find(params, name, index)
     if i is None:
@@ -173,11 +162,9 @@ def find(params: tuple[Param, ...], name: str, index: int = -1) -> int | None:
 __all__ = [
     "MIS_DONE_HOLD",
     "SETTABLE",
-    "Param",
     "ParamAnswer",
     "answer",
     "find",
-    "param_name",
     "refusal",
     "value_message",
     "value_of",

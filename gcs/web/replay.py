@@ -18,8 +18,8 @@ from pathlib import Path
 from gcs.bus.client import Received
 from gcs.bus.errors import BusKeyError
 from gcs.bus.keys import vessel_key
-from gcs.bus.payloads import SCHEMAS
 from gcs.errors import GcsError
+from gcs.schemas import SCHEMAS
 
 from .feed import Message, WebFeed
 

@@ -5,7 +5,7 @@ numbers), the standard streams and the messages clients request (GLOBAL_POSITION
 SYS_STATUS, MISSION_CURRENT, GPS_RAW_INT, VFR_HUD, AUTOPILOT_VERSION, HOME_POSITION,
 GPS_GLOBAL_ORIGIN), the oceano PATH_ACK progress report and the oceano telemetry frames
 (``OCEANO_TELEMETRY``: samples at the link plan's steps with the status folded in, or the
-older OCEANO_SAMPLE_BATCH with ``downlink="batch"``). :class:`Telemetry` decides when each
+older OCEANO_SAMPLE_BATCH with ``downlink="batch"``). :class:`TelemetryStreams` decides when each
 periodic message is due (heartbeat at 1 Hz, streams at their interval or the link plan's, the
 origin report until the GCS sets one, progress once per cycle under a link plan) and hands it
 to the :class:`~simulator.vehicle.transmitter.Transmitter`, keyed so that a newer value
@@ -109,7 +109,7 @@ def heartbeat_message(
     )
 
 
-class Telemetry:
+class TelemetryStreams:
     """Builds the boat's messages and queues the periodic ones when due.
 
     Parameters
@@ -476,7 +476,7 @@ class _LiveFrame:
 
     __slots__ = ("_keep", "_steps", "_telemetry", "sent")
 
-    def __init__(self, telemetry: Telemetry, steps: tuple[int, ...]) -> None:
+    def __init__(self, telemetry: TelemetryStreams, steps: tuple[int, ...]) -> None:
         self._telemetry, self._steps = telemetry, steps
         self._keep: int | None = None  # newest samples to carry (None: all waiting)
         self.sent = False
@@ -523,7 +523,7 @@ __all__ = [
     "ARDUPILOT_INTERVALS_S",
     "REQUESTABLE",
     "STANDARD_STREAMS",
-    "Telemetry",
+    "TelemetryStreams",
     "heartbeat_message",
     "mission_current_message",
 ]

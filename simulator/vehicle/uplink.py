@@ -31,7 +31,7 @@ from planner import GeoOrigin, PlannerError
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.helm import Helm
 from simulator.vehicle.state import Following, ReportedFrame
-from simulator.vehicle.telemetry import Telemetry
+from simulator.vehicle.telemetry import TelemetryStreams
 from simulator.vehicle.transmitter import LinkSchedule, Transmitter
 
 MSG_ORIGIN = mav.MAVLINK_MSG_ID_OCEANO_ORIGIN
@@ -63,7 +63,7 @@ class OceanoUplink:
     frame : ReportedFrame
     schedule : LinkSchedule
         Where a new link plan goes.
-    telemetry : Telemetry
+    telemetry : TelemetryStreams
         Builds PATH_ACK; restarts its streams on a new plan.
     tx : Transmitter
     """
@@ -74,7 +74,7 @@ class OceanoUplink:
         helm: Helm,
         frame: ReportedFrame,
         schedule: LinkSchedule,
-        telemetry: Telemetry,
+        telemetry: TelemetryStreams,
         tx: Transmitter,
     ) -> None:
         self.config = config

@@ -158,7 +158,7 @@ def test_an_unusable_state_db_stops_start_up_unless_fresh(
 def test_a_corrupt_row_stops_start_up_naming_table_and_row(tmp_path: Path) -> None:
     import numpy as np
 
-    from gcs.store import PathRecord, VesselRecord
+    from gcs.core.records import PathRecord, VesselRecord
 
     db = tmp_path / "gcs.db"
     s = Store(db)
@@ -244,7 +244,7 @@ def test_a_vessel_deleted_from_the_state_db_does_not_get_a_path_id_its_boat_may_
 ) -> None:
     import numpy as np
 
-    from gcs.store import PathRecord, VesselRecord
+    from gcs.core.records import PathRecord, VesselRecord
 
     db = tmp_path / "gcs.db"
     s = Store(db)
