@@ -29,8 +29,6 @@ from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeou
 from gcs.vessel_id import network_of
 
 from . import mesh
-from .config import BusConfig
-from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
 from .keys import (
     ALIVE,
     EVERY_FLEET_ALIVE,

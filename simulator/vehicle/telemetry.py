@@ -20,7 +20,6 @@ from typing import TYPE_CHECKING
 
 import dialect as mav
 from dialect import telemetry_codec as tc
-from dialect.angles import wrap_angle
 from dialect.messages import WINDOW_LAST, Origin, PathAck, Result, VesselSample, split_batches
 from dialect.messages import Telemetry as TelemetryFrame
 from dialect.modes import RoverMode
