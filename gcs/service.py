@@ -201,7 +201,7 @@ class GcsService:
                       mission=lambda sysid: self._standard_mission(vid(sysid)),
                       progress=lambda sysid: self.core.mark_dirty([vid(sysid)]),
                       notice=lambda level, text, sysid: self._execute([Notice(level, text, vid(sysid))]),
-                      clock=self.clock, origin=self.config.origin.geo, rates_hz=self.core.standard_rates_hz,
+                      clock=self.clock, origin=self.config.origin.geo, rates_hz=self.core.replanner.standard_rates_hz,
                       # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
                       bytes_per_s=self.config.radio.baud / 10 * self.time_scale,
                       timeout_s=transfer_timeout_s(self.time_scale),

@@ -4,12 +4,15 @@
 bytes they received (``receive``) and call ``tick`` often; both return :class:`Action` values
 for the service to carry out: frames to send, payloads to publish, liveliness changes,
 notices. Operator commands (``command``) take and return plain dicts. Nothing here touches a
-socket, a clock or Zenoh, so every rule is testable on a simulated clock. The core composes
-its parts: one :class:`~gcs.core.channel.Channel` per network, the payload builders
-(:mod:`gcs.core.payloads`), the path checks (:mod:`gcs.core.paths`), the durable records
-(:mod:`gcs.core.durability`), the verb table (:mod:`gcs.core.commands`), the signing keys
-(:mod:`gcs.core.keys`), the GCS's turn on the air (:mod:`gcs.core.transmit`), and a
-:class:`~gcs.core.mission.MissionUplink` per vessel with a path.
+socket, a clock or Zenoh, so every rule is testable on a simulated clock. One responsibility:
+routing each input (a frame, a registry event, a timer, a command) to the part it concerns, and
+keeping the tables of vessels and channels those parts share. The parts: one
+:class:`~gcs.core.channel.Channel` per network and their plans (``replanner``, a
+:class:`~gcs.core.replan.Replanner`), the payload builders (:mod:`gcs.core.payloads`), the path
+checks (:mod:`gcs.core.paths`), the durable records (:mod:`gcs.core.durability`), the verbs
+(:mod:`gcs.core.commands`, :mod:`gcs.core.verbs`), the signing keys (:mod:`gcs.core.keys`), the
+GCS's turn on the air (:mod:`gcs.core.transmit`), a :class:`~gcs.core.mission.MissionUplink` per
+vessel with a path.
 
 The channel is time-divided (:mod:`gcs.linkplan`): each cycle starts with the GCS HEARTBEAT
 beacon, followed by the GCS's uplink (origin, link plans, commands, sub-waypoint windows,
@@ -20,10 +23,7 @@ the payloads; their samples come in through :meth:`GcsCore.ingest_samples` rathe
 frames, their link traffic is reserved as contention airtime in the plan, the uplink sends
 them nothing (no origin, link plan or windows: they know no oceano dialect), and their
 commands and mission windows leave the core as :class:`Drive` actions and a
-:class:`gcs.standard.StandardMission` that the MAVSDK shell carries out. One responsibility:
-routing each input (a frame, a registry event, a timer, a command) to the part it concerns, and
-keeping the tables of vessels and channels those parts share; the channel plans are
-:mod:`gcs.core.replan`'s, the operator verbs :mod:`gcs.core.verbs`'s.
+:class:`gcs.standard.StandardMission` that the MAVSDK shell carries out.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ from .commands import CommandError, validate
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
-from .replan import Replanning
+from .replan import PlanTables, Replanner
 from .transmit import JoinSettings, Transmitter
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
@@ -67,7 +67,7 @@ SLOT_CHECK_PERIOD_S = 1.0
 JOIN_GRACE_CYCLES = 10
 
 
-class GcsCore(Replanning):
+class GcsCore:
     """Sans-IO GCS: see the module docstring."""
 
     def __init__(self, config: CoreConfig = CoreConfig(), fusion: Fusion | None = None,
@@ -76,7 +76,6 @@ class GcsCore(Replanning):
         self.config = config
         self._steps = config.steps  # of every plan the core makes: the telemetry it decodes
         self.registry = Registry(lost_after_s=config.lost_after_s, retain_s=config.retention_s)
-        self.fusion = fusion or Fusion(standard_interval_s=report_interval_s(self.standard_rates_hz))
         self.vessels: dict[int, Vessel] = {}
         self._parsers: dict[str, FrameParser] = {}
         # With a fleet key (or per-vessel keys) every uplink frame is signed (MAVLink 2 signing),
@@ -87,6 +86,11 @@ class GcsCore(Replanning):
         self._link_network: dict[str, int] = {}
         # One radio channel per network, each with its own time-division plan and cycle.
         self.channels: dict[int, Channel] = {}
+        #: The channel plans (gcs.core.replan): told only the tables it plans from and what a plan changes.
+        self.replanner = Replanner(PlanTables(lambda: self.config, self.vessels, self.registry, self.channels,
+                                              self.channel, self._queue_plan, lambda n: self.dirty_channels.add(n)),
+                                   self._steps)
+        self.fusion = fusion or Fusion(standard_interval_s=report_interval_s(self.replanner.standard_rates_hz))
         self._next_slot_check_s = -math.inf
         self.payloads = Payloads(config.fleet, config.origin)
         self._link_due: list[tuple[float, int]] = []  # heap of (next link report s, vessel id)
@@ -126,10 +130,6 @@ class GcsCore(Replanning):
         :meth:`FleetKeys.rekey`, which raises ConfigError when signing would turn on or off."""
         self.keys.rekey(signing_key, vessel_keys, previous_key, previous_vessel_keys,
                         [ch.encoder for ch in self.channels.values()])
-
-    def verifying(self, link: str) -> bool:
-        """Whether ``link``'s frames are checked against keys."""
-        return self.parser(link).verifier is not None
 
     @property
     def plan(self) -> ChannelPlan | None:
@@ -195,7 +195,7 @@ class GcsCore(Replanning):
         The service calls it once per event-loop iteration, after every datagram that was ready,
         so a burst from many vessels costs a few fleet steps rather than one step per sample.
         """
-        actions = self._due_replans()
+        actions = self.replanner.due()
         if not self._pending:
             return actions
         pending, self._pending = self._pending, {}
@@ -234,7 +234,7 @@ class GcsCore(Replanning):
             v.mav_type = heartbeat.get("mav_type", v.mav_type)
         if samples:
             self._pending.setdefault(vid, []).extend(self._boot_clock(v, samples, actions))
-        return actions + self._due_replans()  # stock vessels come one at a time: plan now
+        return actions + self.replanner.due()  # stock vessels come one at a time: plan now
 
     def _boot_clock(self, v: Vessel, samples: Sequence[dm.VesselSample], actions: list) -> list[dm.VesselSample]:
         """``samples`` on ``v``'s boot clock unwrapped past 2**32 ms (:func:`dialect.wrap.unwrap_boot_ms`):
@@ -285,7 +285,7 @@ class GcsCore(Replanning):
         if f.authenticated:
             v.authenticated = True
         # Without keys a signature cannot be checked; it still makes the frames longer.
-        if f.signed and not v.signs and (f.authenticated or not self.verifying(link)):
+        if f.signed and not v.signs and (f.authenticated or self.parser(link).verifier is None):
             v.signs = True
             self.channel(v.network).ask_replan(now_s)  # its frames are longer than its slot was planned for
         try:
@@ -335,7 +335,7 @@ class GcsCore(Replanning):
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN:
                 origin = dm.Origin.from_mavlink(msg)
                 if msg.target_system == 0 and not self._same_origin(origin):
-                    self._queue_origin(v)
+                    self.transmitter.queue_origin(v, self.config.origin)
                 elif msg.target_system == 0:  # it holds ours already: one setup frame less to send
                     v.origin_held = True
                     v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_ORIGIN]
@@ -382,13 +382,13 @@ class GcsCore(Replanning):
             ch = self.channel(v.network)
             if not v.oceano:
                 out = [Alive(ev.vid, True), Notice("info", f"{v.kind} {v.name} {found}", ev.vid)]
-                if ch.plan_key != self._traffic_key(now_s, v.network):
+                if ch.plan_key != self.replanner.traffic_key(now_s, v.network):
                     ch.ask_replan(now_s)
                 return out
             if v.commands is None:
                 v.commands = CommandUplink(v.sysid, timing=self.config.timing)
             if not v.origin_held:  # (a restored vessel that acknowledged ours holds it)
-                self._queue_origin(v)
+                self.transmitter.queue_origin(v, self.config.origin)
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
             # Joining: silent until its slot comes, not declared lost meanwhile; restored in its slot
             # (it holds it, and beats if it dropped it), it speaks every cycle: a silence is one.
@@ -435,9 +435,6 @@ class GcsCore(Replanning):
         return [Forget(vid), Notice("warning", f"{describe(vid)} forgotten: silent for {silent_s:.0f} s "
                                                f"(retention {self.config.retention_s:g} s)", vid)]
 
-    def _queue_origin(self, v: Vessel) -> None:
-        self.transmitter.queue_origin(v, self.config.origin)
-
     def _heartbeat_in_slot(self, v: Vessel, now_s: float) -> None:
         """A HEARTBEAT from a vessel that holds its slot: it asks for one again (its telemetry
         folds the status in, so a vessel in its slot sends none). It gave its slot up after a
@@ -459,20 +456,20 @@ class GcsCore(Replanning):
         actions: list[Action] = []
         for ev in self.registry.tick(now_s):
             actions.extend(self._registry_event(ev, now_s))
-        actions += self._due_replans(now_s)
+        actions += self.replanner.due(now_s)
         planned = [ch for ch in self.channels.values() if ch.plan is not None]
         if planned and now_s >= self._next_slot_check_s:
             # Slots are released after tens of seconds of silence: a check a second is plenty.
             self._next_slot_check_s = now_s + SLOT_CHECK_PERIOD_S
             keep = self.config.release_slot_after_s
             for ch in [ch for ch in planned if ch.released(self.registry.vessels, now_s, keep)]:
-                actions.extend(self._replan_pending(now_s, ch.network))  # a vessel silent for long gives its slot back
+                actions.extend(self.replanner.pending(now_s, ch.network))  # a vessel silent for long gives its slot back
         for ch in planned:
             if ch.cycle_due(now_s):
                 if ch.cycles == 0 and ch.phase_adopted is not None:
                     actions.append(durability.resumed(ch))  # the first cycle of a restored plan
                 if ch.replan_due is not None:  # the cycle sends the plan: make it current
-                    actions.extend(self._replan_pending(now_s, ch.network))
+                    actions.extend(self.replanner.pending(now_s, ch.network))
                     # This cycle runs on the new plan: the next beacon is its cycle away. (It was
                     # the old cycle's: at the 12-boat demo's 1 s -> 2 s switch the beacon came 1 s
                     # in, on top of the boats that had the new plan, so those that missed it kept
@@ -486,7 +483,10 @@ class GcsCore(Replanning):
             _, vid = heapq.heappop(self._link_due)
             if vid not in self.vessels or vid not in self.registry.vessels:
                 continue  # forgotten
-            actions.append(Publish("link", vid, self.link_payload(self.vessels[vid], now_s)))
+            v = self.vessels[vid]
+            payload = self.payloads.link(v, self.registry.vessels[vid], self.channel(v.network).plan,
+                                         self.fusion.counts(vid), now_s)
+            actions.append(Publish("link", vid, payload))
             heapq.heappush(self._link_due, (now_s + period, vid))
         return actions
 
@@ -502,7 +502,7 @@ class GcsCore(Replanning):
                    and (not records[v.vid].lost or (plan is not None and plan.slot_of(v.sysid) is not None
                                                     and v.plan_id_acked != plan.plan_id))]
         c = self.config
-        return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(self.join_minislot_s(ch.network),
+        return self.transmitter.cycle(now_s, ch, vessels, JoinSettings(self.replanner.join_minislot_s(ch.network),
                                                                        c.join_every_cycles))
 
     # ----------------------------------------------------------------- payloads
@@ -513,10 +513,6 @@ class GcsCore(Replanning):
 
     def _state_payloads(self, vessels: list[Vessel], states: list[FusedState]) -> list[dict]:
         return self.payloads.states(vessels, states)
-
-    def link_payload(self, v: Vessel, now_s: float) -> dict:
-        return self.payloads.link(v, self.registry.vessels[v.vid], self.channel(v.network).plan,
-                                  self.fusion.counts(v.vid), now_s)
 
     def _geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
         """WGS-84 (degrees) of a local ENU point, as state payloads place it."""
@@ -650,7 +646,7 @@ class GcsCore(Replanning):
         for c in channels:
             actions += durability.restore_channel(self.channel(c.network), c, self.vessels, self.registry,
                                                   self.config.origin)
-        self._follow_cycle()
+        self.replanner.follow_cycle()
         return actions
 
     def take_dirty_channels(self) -> list:

@@ -1,7 +1,7 @@
 """The core's channel plans: which vessels hold a slot on each network, and replanning them.
 
-A mixin of :class:`~gcs.core.core.GcsCore` (its tables: ``vessels``, ``channels``, ``registry``,
-``config``): the traffic each network carries (oceano vessels in slots, standard vessels'
+:class:`Replanner` is a collaborator the :class:`~gcs.core.core.GcsCore` holds (``core.replanner``),
+given only what it reads and changes of the core's state (:class:`PlanTables`): the traffic each network carries (oceano vessels in slots, standard vessels'
 streams as contention airtime), the plan :func:`gcs.linkplan.plan_channel` makes of it at the
 configured rate, and the rule that replans a network at most every
 :data:`~gcs.core.channel.REPLAN_MIN_INTERVAL_S` when vessels come and go. A new plan is queued
@@ -10,14 +10,17 @@ to every vessel whose slot moved; the lost timeout follows the longest cycle (:f
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from dialect.budget import BITS_PER_BYTE_8N1
 
 from ..linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..vessel_id import STRIDE
+from ..registry import Registry
 from . import downlink
-from .model import Action, Notice
+from .channel import Channel
+from .model import Action, CoreConfig, Notice, Vessel
 
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
 #: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.
@@ -43,10 +46,36 @@ def lost_timeout_s(lost_after_s: float, asked_cycle_s: float, cycle_s: float) ->
     return out
 
 
-class Replanning:
-    """The channel-planning half of the GCS core (mixed into :class:`~gcs.core.core.GcsCore`)."""
+@dataclass(frozen=True)
+class PlanTables:
+    """What the planner may see and touch of the core: its tables, its current configuration
+    (an operator's ``set_rates`` replaces it), and the three things a new plan makes it do."""
 
-    def _due_replans(self, now_s: float | None = None) -> list[Action]:
+    config: Callable[[], CoreConfig]
+    vessels: dict[int, Vessel]
+    registry: Registry
+    channels: dict[int, Channel]
+    #: The channel of a network, made on first use (:meth:`GcsCore.channel`).
+    channel: Callable[[int], Channel]
+    #: Queue a vessel's new plan on the uplink.
+    queue_plan: Callable[[Vessel], None]
+    #: A network's plan changed: its durable record is to be written again.
+    plan_changed: Callable[[int], None]
+
+
+class Replanner:
+    """The channel plans of the GCS core's networks (held by :class:`~gcs.core.core.GcsCore`)."""
+
+    def __init__(self, tables: PlanTables, steps: tuple[int, ...]) -> None:
+        self._t = tables
+        self._steps = steps  # of every plan: the telemetry the core decodes
+        self._standard_bytes_per_s: float | None = None
+
+    @property
+    def plans(self) -> dict[int, ChannelPlan]:
+        return {n: ch.plan for n, ch in self._t.channels.items() if ch.plan is not None}
+
+    def due(self, now_s: float | None = None) -> list[Action]:
         """Replan the networks that asked for it, each at most every :data:`REPLAN_MIN_INTERVAL_S`.
 
         A plan goes out in its network's next cycle, so planning more often than a few times a
@@ -55,86 +84,96 @@ class Replanning:
         of the request.
         """
         actions: list[Action] = []
-        for network, ch in list(self.channels.items()):
+        for network, ch in list(self._t.channels.items()):
             t = ch.replan_time(now_s)
             if t is not None:
-                actions += self._replan_pending(t, network)
+                actions += self.pending(t, network)
         return actions
 
-    def _replan_pending(self, now_s: float, network: int) -> list[Action]:
-        self.channel(network).replan_taken(now_s)
-        return self._replan(now_s, network)
+    def pending(self, now_s: float, network: int) -> list[Action]:
+        """Replan ``network`` now, taking its request."""
+        self._t.channel(network).replan_taken(now_s)
+        return self.replan(now_s, network)
 
     @property
     def standard_rates_hz(self) -> tuple[tuple[str, float], ...]:
         from dialect.budget import REDUCED_STREAM_HZ
 
-        return self.config.standard_rates_hz or REDUCED_STREAM_HZ
+        return self._t.config().standard_rates_hz or REDUCED_STREAM_HZ
 
     @property
     def standard_bytes_per_s(self) -> float:
         """Stream traffic one standard vessel puts on the channel (B/s)."""
-        if self.config.standard_bytes_per_s is None:
+        configured = self._t.config().standard_bytes_per_s
+        if configured is not None:
+            return configured
+        if self._standard_bytes_per_s is None:  # worked out once: the baud and the rates stay
             from dialect.budget import LinkParams, standard_boat
 
-            self.config = replace(self.config, standard_bytes_per_s=standard_boat(
-                LinkParams(baud=self.config.baud), self.standard_rates_hz).bytes_per_boat_s)
-        return self.config.standard_bytes_per_s
+            self._standard_bytes_per_s = standard_boat(LinkParams(baud=self._t.config().baud),
+                                                       self.standard_rates_hz).bytes_per_boat_s
+        return self._standard_bytes_per_s
 
-    def _traffic(self, now_s: float, network: int | None = None) -> dict[int, list[VesselTraffic]]:
+    def traffic(self, now_s: float, network: int | None = None) -> dict[int, list[VesselTraffic]]:
         """Per network (or of one), the vessels that hold a slot: those heard within
         ``release_slot_after_s``."""
-        keep = self.config.release_slot_after_s
+        keep = self._t.config().release_slot_after_s
         out: dict[int, list[VesselTraffic]] = {}
-        records = self.registry.vessels
-        vids = records if network is None else self.channel(network).members
+        registry = self._t.registry
+        records = registry.vessels
+        vids = records if network is None else self._t.channel(network).members
         # (a vessel restored before the first tick keeps its slot: its silence has not begun)
-        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep or v in self.registry.restored):
+        for vid in sorted(v for v in vids if now_s - records[v].last_seen_s <= keep or v in registry.restored):
             net, sysid = divmod(vid, STRIDE)
-            v = self.vessels.get(vid)
+            v = self._t.vessels.get(vid)
             if v is not None and not v.oceano:
                 out.setdefault(net, []).append(VesselTraffic(sysid, "standard", self.standard_bytes_per_s))
             else:
                 out.setdefault(net, []).append(VesselTraffic(sysid))
         return out
 
-    def _traffic_key(self, now_s: float, network: int) -> tuple:
-        return tuple((t.sysid, t.kind) for t in self._traffic(now_s, network).get(network, []))
+    def traffic_key(self, now_s: float, network: int) -> tuple:
+        """What ``network``'s plan is made of now (compared with :attr:`Channel.plan_key`)."""
+        return tuple((t.sysid, t.kind) for t in self.traffic(now_s, network).get(network, []))
 
     def _network_signs(self, network: int, active: list[VesselTraffic]) -> bool:
         """One slot length for every vessel of the network: signed if any of them signs."""
-        return any(v is not None and v.signs for v in (self.vessels.get(network * STRIDE + t.sysid)
+        return any(v is not None and v.signs for v in (self._t.vessels.get(network * STRIDE + t.sysid)
                                                        for t in active if t.kind == "oceano"))
 
-    def _plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
+    def plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
         """The plan of ``network`` for these vessels at the configured rate (raises LinkPlanError)."""
-        c = self.config
+        c = self._t.config()
+        ch = self._t.channel(network)
         return plan_channel(active, baud=c.baud, rate_hz=c.rate_hz, cycle_s=c.cycle_s,
                             uplink_reserve=c.uplink_reserve, signed=self._network_signs(network, active),
                             plan_id=plan_id, guard_s=c.guard_s, steps=self._steps, encoding=c.encoding,
-                            order=[s.sysid for s in self.channel(network).plan.slots] if self.channel(network).plan else (),
+                            order=[s.sysid for s in ch.plan.slots] if ch.plan else (),
                             join_minislot_s=self.join_minislot_s(network))
 
-    def _follow_cycle(self) -> None:
+    def follow_cycle(self) -> None:
         """The lost timeout follows the longest cycle (a vessel speaks once a cycle)."""
-        if self.plans:
-            self.registry.lost_after_s = lost_timeout_s(self.config.lost_after_s, self.config.cycle_s,
-                                                        max(p.cycle_s for p in self.plans.values()))
+        plans = self.plans
+        if plans:
+            c = self._t.config()
+            self._t.registry.lost_after_s = lost_timeout_s(c.lost_after_s, c.cycle_s,
+                                                           max(p.cycle_s for p in plans.values()))
 
     def join_minislot_s(self, network: int) -> float:
         """A join window's minislot on ``network`` (s): the configured one, and the airtime of a
         signature where the GCS signs (its boats' requests are signed then, 13 B longer)."""
-        c = self.config
-        signed = c.join_minislot_s > 0 and self.channel(network).encoder.signing_key is not None
+        c = self._t.config()
+        signed = c.join_minislot_s > 0 and self._t.channel(network).encoder.signing_key is not None
         return c.join_minislot_s + (round(SIGNATURE_BYTES * BITS_PER_BYTE_8N1 / c.baud + 0.0005, 3) if signed else 0.0)
 
-    def _replan(self, now_s: float, network: int) -> list[Action]:
-        active = self._traffic(now_s, network).get(network, [])
-        ch = self.channel(network)
+    def replan(self, now_s: float, network: int) -> list[Action]:
+        """A new plan of ``network`` for the vessels that hold a slot now, queued to those whose slot moved."""
+        active = self.traffic(now_s, network).get(network, [])
+        ch = self._t.channel(network)
         plan_id = ch.next_plan_id(tuple((t.sysid, t.kind) for t in active))
         where = f" on network {network}" if network else ""
         try:
-            plan = self._plan_for(active, network, plan_id)
+            plan = self.plan_for(active, network, plan_id)
         except LinkPlanError as exc:
             return [Notice("error", f"{exc}{where}")]
         # Vessels that leave the plan (silent for ``release_slot_after_s``) are told so in the
@@ -143,14 +182,14 @@ class Replanning:
         before = {s.sysid for s in ch.plan.slots} if ch.plan is not None else set()
         ch.release([s for s in before if plan.slot_of(s) is None], [s.sysid for s in plan.slots], now_s)
         ch.install(plan, now_s)
-        self.dirty_channels.add(network)
-        self._follow_cycle()
+        self._t.plan_changed(network)
+        self.follow_cycle()
         for slot in plan.slots:
-            v = self.vessels[network * STRIDE + slot.sysid]
+            v = self._t.vessels[network * STRIDE + slot.sysid]
             if downlink.same_slot(v.plan_acked, plan.message_for(v.sysid)):
                 v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
             else:
-                self._queue_plan(v)
+                self._t.queue_plan(v)
         std = len(active) - len(plan.slots)
         return [Notice("info", f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
                                + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")

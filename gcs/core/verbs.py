@@ -111,7 +111,7 @@ def set_rates(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Actio
         raise
     actions: list[Action] = []
     for network in plans:
-        actions += core._replan(now_s, network)
+        actions += core.replanner.replan(now_s, network)
     plan = core.plans.get(0) or next(iter(core.plans.values()), None)
     return {"rate_hz": plan.rate_hz if plan else rate, "cycle_s": plan.cycle_s if plan else cycle,
             "plan_id": plan.plan_id if plan else None,
@@ -121,10 +121,10 @@ def set_rates(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Actio
 def _trial_plans(core: GcsCore, now_s: float) -> list[int]:
     """The networks a new rate would replan; raises CommandError when one of them cannot be
     planned, or its link plan could not be sent (the wire's ranges)."""
-    networks = sorted({0} | set(core.plans) | set(core._traffic(now_s)))
+    networks = sorted({0} | set(core.plans) | set(core.replanner.traffic(now_s)))
     for network in networks:
         try:
-            plan = core._plan_for(core._traffic(now_s, network).get(network, []), network, plan_id=1)
+            plan = core.replanner.plan_for(core.replanner.traffic(now_s, network).get(network, []), network, plan_id=1)
             for slot in plan.slots:
                 plan.message_for(slot.sysid).to_mavlink()
         except (LinkPlanError, DialectError) as exc:
