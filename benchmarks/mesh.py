@@ -1,7 +1,7 @@
 """Several GCS processes on one Zenoh mesh against one GCS with the whole fleet, on one machine.
 
 ``mesh``: 4 GCS processes, each with 250 vessels on its own network at 5 Hz (GCS 0 is the Zenoh
-router, the others join it as peers, each claims its network on the bus, :mod:`gcs.bus.mesh`);
+router, the others join it as peers, each claims its network on the bus, :mod:`gcs.mesh`);
 ``single``: one GCS process with all 1 000 vessels at 5 Hz. Either way one subscriber process
 (a console's client session on the router) takes every vessel's ``state``. The vessels are
 synthetic: each GCS process puts state payloads through its :class:`gcs.bus.FleetBus` (the GCS's
@@ -48,7 +48,7 @@ def _state(vid: int, network: int, n: int) -> dict:
 def _gcs(index: int, networks: int, vessels: int, listen: str | None, connect: str | None, seconds: float) -> None:
     """A GCS process's bus: claims its networks, then puts ``vessels`` states at 5 Hz for ``seconds``."""
     from gcs.bus import BusConfig, FleetBus
-    from gcs.mesh_role import MeshRole, MeshShell
+    from gcs.mesh import MeshRole, MeshShell
 
     cfg = (BusConfig(fleet=FLEET, listen=(listen,)) if listen else
            BusConfig(fleet=FLEET, mode="peer", connect=(connect,), listen=()))
@@ -87,7 +87,7 @@ def _subscriber(connect: str) -> None:
     import zenoh
 
     from gcs.bus import BusConfig
-    from gcs.bus.mesh import owners
+    from gcs.mesh import owners
 
     lat: list[float] = []
     lock = threading.Lock()

@@ -204,7 +204,7 @@ class ZenohConfig(_Table):
 
 
 class MeshConfig(_Table):
-    """This GCS among others on one Zenoh mesh (:mod:`gcs.bus.mesh`, :mod:`gcs.mesh_role`)."""
+    """This GCS among others on one Zenoh mesh (:mod:`gcs.mesh`)."""
 
     #: Its name on the bus (``oceano/<fleet>/gcs/<name>``); None: ``gcs-<host>-<pid>``.
     name: str | None = None

@@ -10,7 +10,7 @@ so a newer GCS never crashes an older console. The fields read are listed in
 vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*/alive``)
 so the table can say which fleets are there: a console started with the wrong ``--fleet``
 says so instead of showing an empty table. With several GCS processes on the mesh
-(:mod:`gcs.bus.mesh`), :meth:`FleetView.gcs_token` follows their claims: the table names the GCS
+(:mod:`gcs.bus.claims`), :meth:`FleetView.gcs_token` follows their claims: the table names the GCS
 that owns each vessel and lists the latest takeovers under it. :class:`ConsoleFeed` takes the events of a
 :class:`gcs.bus.FleetWatch` (the console's zenoh side) and says what to print and what to
 query again; ``oceano console`` only moves events and lines between the two.
@@ -28,7 +28,7 @@ from typing import Any
 from gcs.bus.client import FleetsSeen, GcsPresence, Presence, PresenceSynced, Received, SourceMatching, WatchEvent
 from gcs.bus.keys import (ALIVE, KINDS, check_fleet, parse_claim_key, parse_gcs_alive_key, parse_survey_key,
                           parse_vessel_key)
-from gcs.bus.mesh import Claim, winners
+from gcs.bus.claims import Claim, winners
 from gcs.bus.payloads import SCHEMAS, SURVEY_SCHEMAS
 from gcs.vessel_id import STRIDE
 

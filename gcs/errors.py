@@ -118,7 +118,7 @@ class SurveyError(GcsError, ValueError):
 
 
 class AdoptError(GcsError, ValueError):
-    """A path payload from the bus that a standby GCS cannot take as a vessel's mission (``gcs.core.adopt``)."""
+    """A path payload from the bus that a standby GCS cannot take as a vessel's mission (``gcs.mesh.adopt``)."""
 
 
 class BusError(GcsError):
@@ -162,7 +162,7 @@ class CommandReplyError(BusError, ValueError):
 
 
 class NetworkClaimed(BusError, RuntimeError):
-    """A network this GCS would serve is already owned by another GCS on the bus (``gcs.bus.mesh``)."""
+    """A network this GCS would serve is already owned by another GCS on the bus (``gcs.mesh.presence``)."""
 
 
 class NotOwner(BusError, ValueError):

@@ -6,7 +6,7 @@ One module a role: :mod:`~gcs.bus.keys` (the key space ``oceano/<fleet>/...``),
 per source address), :mod:`~gcs.bus.config` (:class:`BusConfig`, TLS included),
 :mod:`~gcs.bus.session` (:class:`FleetBus`, the GCS's session), :mod:`~gcs.bus.client`
 (:func:`send_command`, :func:`asyncio_handler` and the console's :class:`FleetWatch`),
-:mod:`~gcs.bus.mesh` (several GCS processes on one mesh: their claims of networks and the merged
+:mod:`~gcs.bus.claims` (several GCS processes on one mesh: their claims of networks and the merged
 replies), :mod:`~gcs.bus.errors` (the :class:`BusError` tree). The names in ``__all__`` are the
 public face: ``from gcs.bus import FleetBus``.
 """

@@ -2,7 +2,7 @@
 
 :func:`send_command` sends one operator command and returns the reply envelope: to the GCS that
 owns the command's vessel (``oceano/<fleet>/gcs/<name>/command``), to every GCS for a fleet-wide
-verb (their replies merged, :func:`gcs.bus.mesh.merge_replies`), or on ``oceano/<fleet>/command``
+verb (their replies merged, :func:`gcs.bus.claims.merge_replies`), or on ``oceano/<fleet>/command``
 when no GCS claims networks on the bus. :func:`asyncio_handler` is the GCS's side of the same
 exchange: zenoh runs the command queryable's callback on its own threads, and the wrapper
 runs the GCS's handler on the GCS's asyncio loop and waits for its result.
@@ -28,7 +28,7 @@ from .config import BusConfig
 from .errors import BusConfigError, BusError, CommandPayloadError, CommandTimeout
 from gcs.vessel_id import STRIDE
 
-from . import mesh
+from .claims import alive_names, merge_replies, owners
 from .keys import ALIVE, EVERY_FLEET_ALIVE, KINDS, check_fleet, command_key, every_vessel, fleet_prefix, gcs_key, vessels_key
 from .payloads import decode_reply, encode_json
 from .session import CommandHandler, FleetBus
@@ -126,16 +126,16 @@ def send_command(
 def _route(session: zenoh.Session, fleet: str, data: bytes, payload: Mapping, timeout_s: float) -> dict:
     """Send to the owner of the command's vessel, or to every GCS for a fleet-wide verb.
 
-    Owners are the GCS processes' claims on the bus (:mod:`gcs.bus.mesh`); without claims (one
+    Owners are the GCS processes' claims on the bus (:mod:`gcs.bus.claims`); without claims (one
     GCS that names no networks, an older GCS) the fleet's ``command`` key is asked as before.
     """
-    owned = mesh.owners(session, fleet, min(timeout_s, 2.0))
+    owned = owners(session, fleet, min(timeout_s, 2.0))
     vid = _vessel_of(payload)
     if vid is not None:
         owner = owned.get(vid // STRIDE)
         key = command_key(fleet) if owner is None else gcs_key(fleet, owner.name, "command")
         return _ask(session, key, data, payload, timeout_s)
-    names = {c.name for c in owned.values()} | mesh.alive_names(session, fleet, min(timeout_s, 2.0))
+    names = {c.name for c in owned.values()} | alive_names(session, fleet, min(timeout_s, 2.0))
     if len(names) <= 1:
         key = command_key(fleet) if not names else gcs_key(fleet, names.pop(), "command")
         return _ask(session, key, data, payload, timeout_s)
@@ -143,7 +143,7 @@ def _route(session: zenoh.Session, fleet: str, data: bytes, payload: Mapping, ti
     if not replies:
         raise CommandTimeout(f"command {payload.get('verb')!r}: no reply from any of the GCS processes "
                              f"{sorted(names)} after {timeout_s} s")
-    return mesh.merge_replies(str(payload.get("verb")), replies, owned)
+    return merge_replies(str(payload.get("verb")), replies, owned)
 
 
 def _vessel_of(payload: Mapping) -> int | None:
@@ -300,7 +300,7 @@ class FleetWatch:
         self.session.liveliness().declare_subscriber(
             every_vessel(self.fleet, ALIVE),
             lambda s: put(Presence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
-        self.session.liveliness().declare_subscriber(  # which GCS owns which network (gcs.bus.mesh)
+        self.session.liveliness().declare_subscriber(  # which GCS owns which network (gcs.bus.claims)
             gcs_key(self.fleet, "*", "**"),
             lambda s: put(GcsPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True)
         for kind in KINDS:

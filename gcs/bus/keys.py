@@ -131,7 +131,7 @@ def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
 
 # --------------------------------------------------------------------------- several GCS
 # ``oceano/<fleet>/gcs/<name>/...``: what each GCS process says of itself on a shared mesh
-# (gcs.bus.mesh): ``alive`` (a liveliness token while it runs), ``owns/<network>/<term>`` (a
+# (gcs.mesh, gcs.bus.claims): ``alive`` (a liveliness token while it runs), ``owns/<network>/<term>`` (a
 # liveliness token per network it serves, with the term of its claim) and ``command`` (its own
 # command queryable). A GCS name obeys the rule of a fleet name (one key chunk).
 

@@ -222,8 +222,7 @@ def _mesh(cfg, bus):
     """This GCS's role on the mesh (its name, its networks, whom it stands by for); None without Zenoh."""
     if bus is None:
         return None
-    from gcs.bus.mesh import default_name
-    from gcs.mesh_role import MeshRole, MeshShell
+    from gcs.mesh import MeshRole, MeshShell, default_name
 
     role = MeshRole(cfg.mesh.name or default_name(), frozenset(lc.network for lc in cfg.links),
                     standby_for=cfg.mesh.standby_for)

@@ -53,10 +53,20 @@ from ..uplink import CommandUplink
 from ..vessel_id import STRIDE, VesselIdError, describe, vessel_id
 from . import downlink, durability, paths, verbs
 from .channel import Channel
-from .keys import FleetKeys
 from .commands import CommandError, validate
+from .keys import FleetKeys
 from .mission import MissionUplink, mission_type
-from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
+from .model import (
+    Action,
+    Alive,
+    CoreConfig,
+    Drive,
+    Forget,
+    Notice,
+    Publish,
+    Send,
+    Vessel,
+)
 from .payloads import Payloads
 from .replan import PlanTables, Replanner
 from .transmit import JoinSettings, Transmitter

@@ -53,7 +53,7 @@ class Transmitter:
         self.timing = timing
         self.stats = stats  # the core's counters: beacons, uplink bytes and frames, failures
         #: The transmit gate: networks this GCS must not transmit on (a standby's, or fenced by a
-        #: newer claim, see :mod:`gcs.mesh_role`): their cycles send nothing and change nothing.
+        #: newer claim, see :mod:`gcs.mesh.role`): their cycles send nothing and change nothing.
         self.fenced: set[int] = set()
 
     # ---------------------------------------------------------------- setup

@@ -6,7 +6,8 @@ core as they reach the primary's) and reads the primary's ``oceano.path/1`` payl
 id, so the boats' periodic PATH_ACKs (current index, held end) keep its progress exactly where
 the boat is; nothing is sent while it stands by. :func:`take_over` makes each network's plan
 anew (a fresh plan id), so the first cycles after the takeover carry the setup and then only
-the windows past what each boat acknowledged holding. Sans-IO, like the rest of the core.
+the windows past what each boat acknowledged holding. Sans-IO (this module imports no I/O): both
+work on a :class:`gcs.core.GcsCore`'s tables and return its actions; :mod:`gcs.mesh.watch` calls them.
 """
 
 from __future__ import annotations
@@ -16,11 +17,11 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..core import paths
+from ..core.mission import mission_type
+from ..core.model import Action, Notice, Vessel
 from ..errors import AdoptError
 from ..vessel_id import VesselIdError, check
-from . import paths
-from .mission import mission_type
-from .model import Action, Notice, Vessel
 
 
 def _points(payload: dict, max_points: int) -> np.ndarray:

@@ -1,16 +1,14 @@
-"""Several GCS processes on one Zenoh mesh: who owns which network, and the replies of all of them.
+"""One GCS's presence on a Zenoh mesh of several: its tokens, and what it sees of the others.
 
 Each GCS has a name (:func:`default_name` unless it is given one) and says on the bus that it
 runs (a liveliness token ``oceano/<fleet>/gcs/<name>/alive``) and which networks it serves: one
-liveliness token per network, ``oceano/<fleet>/gcs/<name>/owns/<network>/<term>``. A vessel's
-owner is the owner of its network (vessel id = network * 1000 + system id). Tokens vanish with
-the session that declared them (a process killed, a link cut), so a claim never outlives its GCS.
-The term orders claims: a standby that takes over claims with a term above the one it replaces,
-and of two claims of one network the higher term (then the smaller name) is the owner.
+liveliness token per network, ``oceano/<fleet>/gcs/<name>/owns/<network>/<term>`` (the claims,
+read by every client through :mod:`gcs.bus.claims`). Tokens vanish with the session that declared
+them (a process killed, a link cut), so a claim never outlives its GCS.
 
-:class:`Presence` is one GCS's side (its tokens, and what it sees of the others as events on a
-queue its caller drains); :func:`owners` is the one-shot look-up a command client makes;
-:func:`merge_replies` joins the replies of every GCS to a fleet-wide verb into one.
+:class:`Presence` is one GCS's side: its tokens, and what it sees of the others as
+:data:`~gcs.mesh.role.MeshEvent` values on a queue its caller drains (the I/O of the mesh; the
+decisions are :class:`gcs.mesh.role.MeshRole`'s).
 """
 
 from __future__ import annotations
@@ -21,14 +19,20 @@ import re
 import socket
 import threading
 import time
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from collections.abc import Iterable
 
 import zenoh
 
-from .errors import NetworkClaimed
-from .keys import (check_gcs_name, claim_key, every_claim, gcs_key, is_fleet_name, parse_claim_key,
-                   parse_gcs_alive_key)
+from ..bus.claims import Claim, claims, claims_of, winners
+from ..bus.keys import (
+    check_gcs_name,
+    claim_key,
+    every_claim,
+    gcs_key,
+    parse_gcs_alive_key,
+)
+from ..errors import NetworkClaimed
+from .role import ClaimSeen, GcsSeen, MeshEvent
 
 _NOT_IN_NAME = re.compile(r"[/*$?#\s]+")
 
@@ -38,81 +42,6 @@ def default_name(host: str | None = None, pid: int | None = None) -> str:
     host = _NOT_IN_NAME.sub("-", host if host is not None else socket.gethostname()).strip("-") or "host"
     name = f"gcs-{host}-{os.getpid() if pid is None else pid}"
     return check_gcs_name(name)
-
-
-@dataclass(frozen=True, order=True)
-class Claim:
-    """GCS ``name`` owns ``network`` in ``term`` (the higher term wins, then the smaller name)."""
-
-    network: int
-    term: int
-    name: str
-
-    def beats(self, other: Claim) -> bool:
-        """Whether this claim wins over ``other`` (of the same network)."""
-        return (self.term, other.name) > (other.term, self.name)
-
-
-def winners(claims: Iterable[Claim]) -> dict[int, Claim]:
-    """The owning claim of each network among ``claims``."""
-    out: dict[int, Claim] = {}
-    for c in claims:
-        best = out.get(c.network)
-        if best is None or c.beats(best):
-            out[c.network] = c
-    return out
-
-
-def _claims_of(replies) -> list[Claim]:
-    out = []
-    for reply in replies:
-        if reply.ok is None:
-            continue
-        parsed = parse_claim_key(str(reply.ok.key_expr))
-        if parsed is not None and is_fleet_name(parsed[0]):
-            out.append(Claim(parsed[1], parsed[2], parsed[0]))
-    return out
-
-
-def claims(session: zenoh.Session, fleet: str, timeout_s: float = 2.0) -> list[Claim]:
-    """Every claim on the bus now (a liveliness query)."""
-    return _claims_of(session.liveliness().get(every_claim(fleet), timeout=timeout_s))
-
-
-def owners(session: zenoh.Session, fleet: str, timeout_s: float = 2.0) -> dict[int, Claim]:
-    """The owner of each network with one, by a liveliness query of the claims."""
-    return winners(claims(session, fleet, timeout_s))
-
-
-def alive_names(session: zenoh.Session, fleet: str, timeout_s: float = 2.0) -> set[str]:
-    """Names of the GCS processes whose ``alive`` token is on the bus now."""
-    names = set()
-    for reply in session.liveliness().get(gcs_key(fleet, "*", "alive"), timeout=timeout_s):
-        if reply.ok is not None:
-            name = parse_gcs_alive_key(str(reply.ok.key_expr))
-            if name is not None:
-                names.add(name)
-    return names
-
-
-# --------------------------------------------------------------------------- one GCS's side
-@dataclass(frozen=True)
-class GcsSeen:
-    """GCS ``name``'s ``alive`` token appeared (``alive``) or went."""
-
-    name: str
-    alive: bool
-
-
-@dataclass(frozen=True)
-class ClaimSeen:
-    """A claim token appeared (``present``) or went."""
-
-    claim: Claim
-    present: bool
-
-
-MeshEvent = GcsSeen | ClaimSeen
 
 
 def wait_for_transport(session: zenoh.Session, timeout_s: float, step_s: float = 0.01) -> bool:
@@ -158,7 +87,7 @@ class Presence:
                 put(GcsSeen(name, s.kind == zenoh.SampleKind.PUT))
 
         def on_claim(s: zenoh.Sample) -> None:
-            found = _claims_of([_AsReply(s)])
+            found = claims_of([_AsReply(s)])
             if found and found[0].name != self.name:
                 put(ClaimSeen(found[0], s.kind == zenoh.SampleKind.PUT))
 
@@ -177,7 +106,7 @@ class Presence:
 
         def on_claim(s: zenoh.Sample) -> None:
             if s.kind == zenoh.SampleKind.PUT:
-                pushed.extend(_claims_of([_AsReply(s)]))
+                pushed.extend(claims_of([_AsReply(s)]))
 
         sub = self.session.liveliness().declare_subscriber(every_claim(self.fleet), on_claim, history=True)
         try:
@@ -267,55 +196,4 @@ class _AsReply:
         self.ok = sample
 
 
-# --------------------------------------------------------------------------- merging replies
-def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Claim]) -> dict:
-    """One envelope of the replies of several GCS processes (``{gcs name: envelope}``) to a fleet-wide verb.
-
-    ``status``: the vessels of every reply once each (a vessel of a network with an owner from
-    its owner's reply only, so a standby's picture does not double the fleet), each with its
-    ``gcs``; the plans by network from their owners; the counters summed; every GCS's own part
-    under ``gcs``. Any other verb: ``{"by_gcs": {name: envelope}}``, ok when every reply is.
-    """
-    ok = {n: e["result"] for n, e in replies.items() if e.get("ok") and isinstance(e.get("result"), dict)}
-    errors = {n: e.get("error") for n, e in replies.items() if not e.get("ok")}
-    if verb != "status":
-        return {"ok": bool(replies) and not errors, "result": {"by_gcs": dict(replies)}}
-    if not ok:
-        return {"ok": False, "error": {"type": "CommandReplyError", "message": f"no GCS answered status: {errors}"}}
-    vessels: dict[int, dict] = {}
-    plans: dict[str, dict] = {}
-    stats: dict[str, float] = {}
-    refused: dict[str, float] = {}
-    per_gcs: dict[str, dict] = {}
-    for name in sorted(ok):
-        r = ok[name]
-        per_gcs[name] = {k: r.get(k) for k in ("mesh", "stats", "refused", "service") if k in r}
-        for v in r.get("vessels") or []:
-            if not isinstance(v, dict) or not isinstance(v.get("vessel"), int):
-                continue
-            owner = owned.get(v.get("network", v["vessel"] // 1000))
-            if owner is not None and owner.name != name:
-                continue  # a standby's (or a stale) view of a vessel another GCS owns
-            vessels.setdefault(v["vessel"], {**v, "gcs": name})
-        for net, p in (r.get("plans") or {}).items():
-            owner = owned.get(int(net)) if str(net).isdigit() else None
-            if owner is None or owner.name == name:
-                plans.setdefault(str(net), p)
-        _add(stats, r.get("stats"))
-        _add(refused, r.get("refused"))
-    result = {"vessels": [vessels[k] for k in sorted(vessels)], "plans": dict(sorted(plans.items())),
-              "plan": plans.get("0"), "stats": stats, "refused": refused, "gcs": per_gcs}
-    if errors:
-        result["errors"] = errors
-    return {"ok": True, "result": result}
-
-
-def _add(total: dict, part: object) -> None:
-    if isinstance(part, dict):
-        for k, v in part.items():
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                total[k] = total.get(k, 0) + v
-
-
-__all__ = ["Claim", "ClaimSeen", "GcsSeen", "MeshEvent", "Presence", "alive_names", "claims", "default_name",
-           "merge_replies", "owners", "winners"]
+__all__ = ["Presence", "default_name", "wait_for_transport"]

@@ -15,7 +15,7 @@ message a browser understands, a JSON object with a type ``t``:
   only: a browser that connects late sees where the vessels have been,
 - ``owners`` (``owners``: network -> the name of the GCS that owns it now, ``stride``: vessel
   ids per network, when several GCS
-  share the mesh, :mod:`gcs.bus.mesh`); a takeover or an owner gone is an ``alert`` too,
+  share the mesh, :mod:`gcs.bus.claims`); a takeover or an owner gone is an ``alert`` too,
 - ``survey`` (``id``: the survey, ``k``: ``plan``, ``lines`` or ``coverage``, ``d``: the bus
   payload, :mod:`gcs.survey.record`'s compact form): the page draws the area, each line in its
   state and the largest holidays, and lists the coverage.

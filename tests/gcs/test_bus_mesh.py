@@ -10,8 +10,8 @@ import time
 import pytest
 
 from gcs.bus import BusConfig, FleetBus, send_command
-from gcs.bus.mesh import Claim, ClaimSeen, GcsSeen, Presence, alive_names, owners
 from gcs.errors import NetworkClaimed
+from gcs.mesh import Claim, ClaimSeen, GcsSeen, Presence, alive_names, owners
 from tests.gcs.test_bus import WAIT_S, free_endpoint
 
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from gcs.bus.mesh import Claim, ClaimSeen, GcsSeen, merge_replies, winners
+from gcs.bus.claims import Claim, merge_replies, winners
 from gcs.core import CoreConfig, GcsCore, Publish
-from gcs.core.adopt import adopt_path, take_over
 from gcs.errors import AdoptError, NotOwner
-from gcs.mesh_role import ClaimConflict, Fenced, MeshRole, TookOver
+from gcs.mesh.adopt import adopt_path, take_over
+from gcs.mesh.role import ClaimConflict, ClaimSeen, Fenced, GcsSeen, MeshRole, TookOver
 from gcs.sitl.harness import Harness
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams

@@ -241,7 +241,7 @@ def test_roles_follow_the_configured_accounts(tmp_path: Path) -> None:
 
 
 def test_operator_commands_reach_the_owner_and_a_console_sees_who_owns_what(bus: Bus) -> None:
-    from gcs.bus.mesh import Claim, Presence, owners
+    from gcs.mesh import Claim, Presence, owners
 
     presence = Presence(bus.gcs.session, FLEET, "alpha").start()
     presence.claim([0], term=1)
@@ -262,7 +262,7 @@ def test_operator_commands_reach_the_owner_and_a_console_sees_who_owns_what(bus:
 
 
 def test_a_console_cannot_claim_a_network_and_so_cannot_fence_a_gcs_or_take_its_commands(bus: Bus) -> None:
-    from gcs.bus.mesh import Claim, ClaimSeen, Presence, owners
+    from gcs.mesh import Claim, ClaimSeen, Presence, owners
 
     presence = Presence(bus.gcs.session, FLEET, "alpha").start()
     presence.claim([0], term=1)

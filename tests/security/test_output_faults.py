@@ -90,11 +90,11 @@ def test_fusion_goes_on_while_the_state_db_cannot_be_written(tmp_path: Path) -> 
 
     async def during(svc: GcsService) -> None:
         loop = asyncio.get_running_loop()
-        svc._store._db.execute("PRAGMA query_only=1")  # every write refused, as by a full or read-only disk
+        svc.persistence.store._db.execute("PRAGMA query_only=1")  # every write refused, as by a full or read-only disk
         seen["sent"] = await loop.run_in_executor(None, _send_batches, svc.local_address(), 15, 0.1)
         seen["failed"] = svc.output_status()["store"]["save_errors"]
         seen["published"] = svc.stats.published["state"]
-        svc._store._db.execute("PRAGMA query_only=0")  # the disk has room again
+        svc.persistence.store._db.execute("PRAGMA query_only=0")  # the disk has room again
         await asyncio.sleep(1.3)
 
     asyncio.run(_run(service, during))
