@@ -169,3 +169,11 @@ def test_the_cycle_check_sees_a_cycle() -> None:
     modules = {"p": Path("p/__init__.py"), "p.a": Path("p/a.py"), "p.b": Path("p/b.py")}
     assert _resolve("p.a.thing", modules) == "p.a" and _resolve("p.zzz", modules) == "p"
     assert _resolve("numpy.linalg", modules) is None
+
+
+def test_the_service_only_composes() -> None:
+    # gcs/service.py is the shell over its collaborators (gcs/service_*.py, gcs/mesh/): it had
+    # grown to eight jobs in 642 lines; a shell that only composes fits in 250.
+    service = REPO / "gcs" / "service.py"
+    lines = len(service.read_text(encoding="utf-8").splitlines())
+    assert 50 < lines <= 250, f"{service.relative_to(REPO)}: {lines} lines (at most 250: give a job its own module)"
