@@ -102,11 +102,11 @@ class GcsService:
         if self.mesh is not None:
             for note in self.mesh.open():  # a network another GCS owns: NetworkClaimed, before any link opens
                 words.warning("%s", note)
-        records, actions = self.persistence.restore()
-        self._execute(actions)
-        self.commands.restored(records)
-        self.narrator.restored()  # said in the run that saw them end
         if self.persistence.store is not None:
+            records, actions = self.persistence.restore()
+            self._execute(actions)
+            self.commands.restored(records)
+            self.narrator.restored()  # said in the run that saw them end
             self.survey.restore()
         for i, lc in enumerate(self.config.links):
             if lc.kind == "standard":

@@ -17,13 +17,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .keys import (
-    every_claim,
-    gcs_key,
-    is_fleet_name,
-    parse_claim_key,
-    parse_gcs_alive_key,
-)
+from .keys import every_claim, gcs_key, is_fleet_name, parse_claim_key, parse_gcs_alive_key
 
 if TYPE_CHECKING:
     import zenoh

@@ -56,17 +56,7 @@ from .channel import Channel
 from .commands import CommandError, validate
 from .keys import FleetKeys
 from .mission import MissionUplink, mission_type
-from .model import (
-    Action,
-    Alive,
-    CoreConfig,
-    Drive,
-    Forget,
-    Notice,
-    Publish,
-    Send,
-    Vessel,
-)
+from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
 from .replan import PlanTables, Replanner
 from .transmit import JoinSettings, Transmitter

@@ -15,13 +15,7 @@ from dataclasses import dataclass
 
 from dialect.budget import BITS_PER_BYTE_8N1
 
-from ..linkplan import (
-    SIGNATURE_BYTES,
-    ChannelPlan,
-    LinkPlanError,
-    VesselTraffic,
-    plan_channel,
-)
+from ..linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from ..registry import Registry
 from ..vessel_id import STRIDE
 from . import downlink

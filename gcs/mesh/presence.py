@@ -24,13 +24,7 @@ from collections.abc import Iterable
 import zenoh
 
 from ..bus.claims import Claim, claims, claims_of, winners
-from ..bus.keys import (
-    check_gcs_name,
-    claim_key,
-    every_claim,
-    gcs_key,
-    parse_gcs_alive_key,
-)
+from ..bus.keys import check_gcs_name, claim_key, every_claim, gcs_key, parse_gcs_alive_key
 from ..errors import NetworkClaimed
 from .role import ClaimSeen, GcsSeen, MeshEvent
 
