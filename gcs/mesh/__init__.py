@@ -22,16 +22,7 @@ from __future__ import annotations
 from ..bus.claims import Claim, alive_names, merge_replies, owners, winners
 from .adopt import adopt_path, take_over
 from .presence import Presence, default_name, wait_for_transport
-from .role import (
-           ClaimConflict,
-           ClaimSeen,
-           Fenced,
-           GcsSeen,
-           MeshEvent,
-           MeshRole,
-           RoleEvent,
-           TookOver,
-)
+from .role import ClaimConflict, ClaimSeen, Fenced, GcsSeen, MeshEvent, MeshRole, RoleEvent, TookOver
 from .shell import MeshShell
 from .watch import MeshWatch
 
