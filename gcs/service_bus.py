@@ -11,6 +11,7 @@ is counted (:meth:`~gcs.service_stats.ServiceStats.fault`).
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from .core import Alive, Publish
@@ -18,16 +19,15 @@ from .service_states import StatesWriter
 from .service_stats import ServiceStats
 
 
+@dataclass(frozen=True)
 class FleetPublisher:
     """Publish to ``bus`` (a :class:`gcs.bus.FleetBus` or None) while not ``listening()``."""
 
-    def __init__(self, bus: Any, states: StatesWriter, stats: ServiceStats, wall: Callable[[], float],
-                 listening: Callable[[], bool]) -> None:
-        self.bus = bus
-        self.states = states
-        self.stats = stats
-        self.wall = wall
-        self.listening = listening
+    bus: Any
+    states: StatesWriter
+    stats: ServiceStats
+    wall: Callable[[], float]  # Unix s
+    listening: Callable[[], bool]
 
     def publish(self, a: Publish) -> None:
         self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1

@@ -9,6 +9,7 @@ JSON the CLI writes with ``--summary-out``.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from .core import GcsCore
@@ -20,21 +21,19 @@ from .service_stats import ServiceStats
 from .service_store import Persistence
 
 
+@dataclass(frozen=True)
 class ServiceReport:
     """The reports of one service; ``bus`` and ``mesh`` may be None."""
 
-    def __init__(self, core: GcsCore, stats: ServiceStats, files: OperatorFiles, radio: RadioLinks,
-                 persistence: Persistence, mavlink_out: MavlinkOut, bus: Any, mesh: Any,
-                 clock: Callable[[], float]) -> None:
-        self.core = core
-        self.stats = stats
-        self.files = files
-        self.radio = radio
-        self.persistence = persistence
-        self.mavlink_out = mavlink_out
-        self.bus = bus
-        self.mesh = mesh
-        self.clock = clock
+    core: GcsCore
+    stats: ServiceStats
+    files: OperatorFiles
+    radio: RadioLinks
+    persistence: Persistence
+    mavlink_out: MavlinkOut
+    bus: Any
+    mesh: Any
+    clock: Callable[[], float]
 
     def service_status(self) -> dict:
         """The service's own counters (published, faults, tlog, store, MAVLink out, bus)."""
