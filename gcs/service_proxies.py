@@ -9,7 +9,7 @@ counters. The operators' signing keys are checked when the service is made, befo
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from .config import MavlinkOutConfig
@@ -22,7 +22,7 @@ class MavlinkOut:
     """The endpoints of one service; ``clock`` in GCS s, ``time_scale`` GCS s per wall s."""
 
     def __init__(self, core: GcsCore, outs: Sequence[MavlinkOutConfig], signings: Sequence[Any],
-                 clock: Callable[[], float], time_scale: float, execute: Callable[[list[Action]], None]) -> None:
+                 clock: Callable[[], float], time_scale: float, execute: Callable[[Iterable[Action]], None]) -> None:
         self.core = core
         self.outs = outs
         self.signings = signings

@@ -109,7 +109,8 @@ class Narrator:
             for key in sorted(finished - self._finished_said):
                 self._finished_said.add(key)
                 v = self.core.vessels[key[0]]
-                words.info("%s finished its mission (path %d, %d sub-waypoints)", v.name, key[1], v.path.total)
+                total = v.path.total if v.path is not None else 0  # (finished: it holds a path)
+                words.info("%s finished its mission (path %d, %d sub-waypoints)", v.name, key[1], total)
         if now_s - self._summary.t_s >= self.summary_period_s:
             tally = self.tally(now_s)
             words.info("%s", self.describe_summary(self._summary, tally))

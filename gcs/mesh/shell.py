@@ -86,7 +86,7 @@ class MeshShell:
 
     def adopted_paths(self) -> list[dict]:
         """The path payloads of the primary read since the last call (only while standing by)."""
-        out = []
+        out: list[dict] = []
         while True:
             try:
                 data = self.paths.get_nowait()
