@@ -23,6 +23,7 @@ from .config import GcsConfig
 from .core import Alive, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
 from .errors import CommandFailed
 from .linkplan import price_batches
+from .mesh import MeshWatch
 from .service_bus import FleetPublisher
 from .service_commands import Commands, operator_files
 from .service_links import FusePump, RadioLinks
@@ -51,9 +52,16 @@ class GcsService:
     """Run with ``await service.run(stop_event)``; ``bus`` is a :class:`gcs.bus.FleetBus` or None,
     ``mesh`` this GCS's role among others (a :class:`gcs.mesh.MeshShell`) or None."""
 
-    def __init__(self, config: GcsConfig, bus: Any = None, clock: Callable[[], float] = time.monotonic,
-                 wall: Callable[[], float] = time.time, time_scale: float = 1.0,
-                 summary_period_s: float = SUMMARY_PERIOD_S, mesh: Any = None) -> None:
+    def __init__(
+        self,
+        config: GcsConfig,
+        bus: Any = None,
+        clock: Callable[[], float] = time.monotonic,
+        wall: Callable[[], float] = time.time,
+        time_scale: float = 1.0,
+        summary_period_s: float = SUMMARY_PERIOD_S,
+        mesh: Any = None,
+    ) -> None:
         from .keyfiles import load_key_set
         from .proxy.keys import proxy_signings
         from .survey.shell import SurveyShell
@@ -61,46 +69,43 @@ class GcsService:
         self.config, self.bus, self.mesh, self.clock, self.wall = config, bus, mesh, clock, wall
         ks = load_key_set(config.signing_key, config.signing_key_dir)  # FILE.prev too, mid-rotation
         # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
-        self.core = core = GcsCore(core_config(config), signing_key=ks.fleet, vessel_keys=ks.vessels, wall=wall)
+        cc = core_config(config)
+        self.core = core = GcsCore(cc, signing_key=ks.fleet, vessel_keys=ks.vessels, wall=wall)
         core.rekey(ks.fleet, ks.vessels, ks.previous_fleet, ks.previous_vessels)
         # The operators' own keys, checked now (ConfigError), before any link or endpoint opens.
         signings = proxy_signings(config, ks.fleet, ks.vessels, wall)
         if mesh is not None:
             core.transmitter.fenced = mesh.role.fenced  # the transmit gate is the role's
-        self.stats = ServiceStats()
+        self.stats = stats = ServiceStats()
         self.ready = asyncio.Event()
-        self.fuse = FusePump(core, self._execute, self.stats.fault)  # after each burst of input
+        execute, fault = self._execute, stats.fault
+        self.fuse = FusePump(core, execute, fault)  # one fuse after each burst of input
+        ready = self.fuse.ready
         # Opened before anything runs: a tlog or state DB that cannot be used is a GcsError now
         # (TlogOpenError, StoreError), not a surprise once boats are driven.
-        self.radio = RadioLinks(core, config, wall, clock, self.stats, self._execute, self.fuse.ready)
-        self.states = StatesWriter(config.states_out)
-        self.publisher = FleetPublisher(bus, self.states, self.stats, wall, lambda: self._standing_by)
-        self.persistence = Persistence(core, config.state_db, config.fresh_state, clock, self.stats.fault)
-        self.standard = StandardLinks(core, config, clock, time_scale, self.states, self._execute, self.fuse.ready,
-                                      self.stats.fault)
-        self.mavlink_out = MavlinkOut(core, config.mavlink_outs, signings, clock, time_scale, self._execute)
-        self.files = operator_files(core, config)
-        self.narrator = Narrator(core, config, self.stats, bus, mesh, clock, summary_period_s)
-        self.report = ServiceReport(core, self.stats, self.files, self.radio, self.persistence, self.mavlink_out,
-                                    bus, mesh, clock)
-        self.commands = Commands(core, config, self.files, self.stats, mesh, clock, self._execute,
-                                 self.report.service_status)
-        self.survey = SurveyShell(core, config.survey, self.persistence.store, bus, self._execute, self.stats.fault)
+        self.radio = radio = RadioLinks(core, config, wall, clock, stats, execute, ready)
+        self.states = states = StatesWriter(config.states_out)
+        self.publisher = FleetPublisher(bus, states, stats, wall, lambda: self._standing_by)
+        self.persistence = db = Persistence(core, config.state_db, config.fresh_state, clock, fault)
+        self.standard = StandardLinks(
+            core, config, clock, time_scale, states, execute, ready, fault
+        )
+        self.mavlink_out = out = MavlinkOut(core, config, signings, clock, time_scale, execute)
+        self.files = files = operator_files(core, config)
+        self.narrator = Narrator(core, config, stats, bus, mesh, clock, summary_period_s)
+        self.report = report = ServiceReport(core, stats, files, radio, db, out, bus, mesh, clock)
+        status = report.service_status
+        self.commands = Commands(core, config, files, stats, mesh, clock, execute, status)
+        self.survey = SurveyShell(core, config.survey, db.store, bus, execute, fault)
         self.watch = None
         if mesh is not None:
-            from .mesh import MeshWatch
-
-            self.watch = MeshWatch(mesh, core, self.radio.links, bus, self._execute, self._publish, wall)
-
-    @property
-    def links(self) -> dict:
-        """The oceano links by name (``link0``, ...)."""
-        return self.radio.links
+            self.watch = MeshWatch(mesh, core, radio.links, bus, execute, self._publish, wall)
 
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
         if self.mesh is not None:
-            for note in self.mesh.open():  # a network another GCS owns: NetworkClaimed, before any link opens
+            # a network another GCS owns: NetworkClaimed, before any link opens
+            for note in self.mesh.open():
                 words.warning("%s", note)
         if self.persistence.store is not None:
             records, actions = self.persistence.restore()
@@ -118,8 +123,8 @@ class GcsService:
             from .bus import asyncio_handler
 
             # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
-            self.bus.serve_commands(asyncio_handler(asyncio.get_running_loop(), self.command_async),
-                                    gcs_name=self.mesh.name if self.mesh is not None else None)
+            handler = asyncio_handler(asyncio.get_running_loop(), self.command_async)
+            self.bus.serve_commands(handler, gcs_name=None if self.mesh is None else self.mesh.name)
 
     def local_address(self, i: int = 0) -> tuple[str, int]:
         return self.radio.local_address(f"link{i}")
@@ -127,11 +132,6 @@ class GcsService:
     def proxy_address(self, i: int = 0) -> tuple[str, int]:
         """Where MAVLink-out endpoint ``i`` listens (or sends from)."""
         return self.mavlink_out.endpoints[i].local_address
-
-    @property
-    def _mav_out_peers(self):
-        """Whom the first udpin MAVLink out answers (:class:`gcs.mavlink_out.PeerTable`)."""
-        return self.mavlink_out.endpoints[0].peers if self.mavlink_out.endpoints else None
 
     # ------------------------------------------------------------------ actions
     def _execute(self, actions) -> None:
@@ -165,12 +165,13 @@ class GcsService:
 
     def _publish(self, a: Publish) -> None:
         if a.what == "state" and not self._standing_by:
-            self.commands.assign_configured(a.vid)  # once the vessel's position is known: plan from there
+            # once the vessel's position is known: plan from there
+            self.commands.assign_configured(a.vid)
         self.publisher.publish(a)
 
     @property
     def _standing_by(self) -> bool:
-        """A standby, or a GCS fenced off all its networks: it says nothing of vessels on the bus."""
+        """A standby, or a GCS fenced off all its networks: it says nothing of vessels."""
         return self.watch is not None and self.watch.listening
 
     # ----------------------------------------------------------------- commands
@@ -179,7 +180,7 @@ class GcsService:
         return await self.commands.run_async(request)
 
     def command(self, request: dict, files: Any = None) -> dict:
-        """Run an operator command on the loop's thread; returns the result (raises CommandError)."""
+        """Run an operator command on the loop's thread; its result (raises CommandError)."""
         return self.commands.run(request, files)
 
     def service_status(self) -> dict:
@@ -187,7 +188,7 @@ class GcsService:
         return self.report.service_status()
 
     def output_status(self) -> dict:
-        """The health of what the service writes: ``{"tlog": ..., "store": ...}`` (None if not configured)."""
+        """The health of what it writes: ``{"tlog": ..., "store": ...}`` (None: not used)."""
         return self.report.output_status()
 
     def summary(self) -> dict:
@@ -208,15 +209,17 @@ class GcsService:
         self.ready.set()
         try:
             while not stop.is_set():
-                now = self.clock()
+                now, quiet = self.clock(), self._standing_by
                 # One bad input or one bug never stops the loop: each step is survived and counted.
-                # A standby's MAVLink out and survey wait: the primary's speak for the fleet until a takeover.
-                for where, step in (("tick", lambda: self._execute(self.core.tick(now))),
-                                    ("mavlink_out", lambda: None if self._standing_by else self.mavlink_out.tick(now)),
-                                    ("persist", lambda: self.persistence.tick(now)),
-                                    ("survey", lambda: None if self._standing_by else self.survey.tick(now)),
-                                    ("words", lambda: self.narrator.say(now)),
-                                    ("mesh", lambda: None if self.watch is None else self.watch.step(now))):
+                # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
+                for where, step in (
+                    ("tick", lambda: self._execute(self.core.tick(now))),
+                    ("mavlink_out", lambda: quiet or self.mavlink_out.tick(now)),
+                    ("persist", lambda: self.persistence.tick(now)),
+                    ("survey", lambda: quiet or self.survey.tick(now)),
+                    ("words", lambda: self.narrator.say(now)),
+                    ("mesh", lambda: None if self.watch is None else self.watch.step(now)),
+                ):
                     try:
                         step()
                     except Exception as exc:

@@ -12,7 +12,7 @@ import logging
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
-from .config import MavlinkOutConfig
+from .config import GcsConfig, MavlinkOutConfig
 from .core import Action, GcsCore
 
 log = logging.getLogger("oceano.gcs")
@@ -21,10 +21,10 @@ log = logging.getLogger("oceano.gcs")
 class MavlinkOut:
     """The endpoints of one service; ``clock`` in GCS s, ``time_scale`` GCS s per wall s."""
 
-    def __init__(self, core: GcsCore, outs: Sequence[MavlinkOutConfig], signings: Sequence[Any],
-                 clock: Callable[[], float], time_scale: float, execute: Callable[[Iterable[Action]], None]) -> None:
+    def __init__(self, core: GcsCore, config: GcsConfig, signings: Sequence[Any], clock: Callable[[], float],
+                 time_scale: float, execute: Callable[[Iterable[Action]], None]) -> None:
         self.core = core
-        self.outs = outs
+        self.outs: Sequence[MavlinkOutConfig] = config.mavlink_outs
         self.signings = signings
         self.clock = clock
         self.time_scale = time_scale

@@ -184,7 +184,7 @@ def test_gcs_service_on_a_tcpin_link(tmp_path: Path):
         task = asyncio.create_task(service.run(stop))
         try:
             await asyncio.wait_for(service.ready.wait(), 5)
-            host, port = service.links["link0"].local_address
+            host, port = service.radio.links["link0"].local_address
             reader, writer = await asyncio.open_connection(host, port)
             enc = Encoder(4, 1)
             samples = realistic_samples(40)

@@ -162,7 +162,8 @@ def test_udpin_answers_a_ground_station_only_and_stops_after_silence() -> None:
         gcs.setblocking(False)
         await asyncio.sleep(1.2)  # two MAVLink-out periods and more
         assert sum(len(drain(s)) for s in scanners) == 0
-        assert service._mav_out_peers.stats.refused == 300 and len(service._mav_out_peers) == 0
+        peers = service.mavlink_out.endpoints[0].peers
+        assert peers.stats.refused == 300 and len(peers) == 0
 
         gcs.sendto(_gcs_heartbeat(), ("127.0.0.1", out_port))
         await asyncio.sleep(1.2)
@@ -176,7 +177,7 @@ def test_udpin_answers_a_ground_station_only_and_stops_after_silence() -> None:
         drain(gcs)  # what was on its way before
         await asyncio.sleep(1.2)
         assert drain(gcs) == []
-        assert service._mav_out_peers.stats.forgotten == 1 and len(service._mav_out_peers) == 0
+        assert peers.stats.forgotten == 1 and len(peers) == 0
         assert sum(len(drain(s)) for s in scanners) == 0
         stop.set()
         await task
