@@ -16,7 +16,9 @@ from dialect.messages import SampleBatch, Valid, VesselSample
 from gcs.demo import free_tcp_port, free_udp_port
 
 PER_NETWORK = 250  # vessels per MAVLink network (one UDP link each)
-EPOCH_S = 10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
+EPOCH_S = (
+    10.0  # sample clocks start 10 s before the run, so a batch's first sample time is positive
+)
 
 
 def cpu_s(pid: int, task: int | None = None) -> float:
@@ -55,8 +57,11 @@ def batch(n: int, end_ms: int, size: int, period_ms: int, noise) -> SampleBatch:
     for k in range(size):
         t = end_ms - (size - 1 - k) * period_ms
         ex, ey = next(noise)
-        samples.append(VesselSample(t, 10.0 * n + 0.4 * t / 1000 + ex, 5.0 + ey, 0.4, 0.0, 0.0, 0.0,
-                                    0.0, 0.0, Valid.ALL))
+        samples.append(
+            VesselSample(
+                t, 10.0 * n + 0.4 * t / 1000 + ex, 5.0 + ey, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0, Valid.ALL
+            )
+        )
     return SampleBatch(tuple(samples))
 
 
@@ -65,10 +70,27 @@ def start_gcs(vessels: int, extra: list[str] = ()) -> tuple[subprocess.Popen, li
     ``bench``), started: the process, its UDP ports by network and its Zenoh port."""
     networks = -(-vessels // PER_NETWORK)
     ports, zport = [free_udp_port() for _ in range(networks)], free_tcp_port()
-    links = [a for n, port in enumerate(ports) for a in ("--link", f"udpin:127.0.0.1:{port}?network={n}")]
-    gcs = subprocess.Popen([sys.executable, "-m", "gcs.cli", "gcs", *links, "--zenoh-listen", f"tcp/127.0.0.1:{zport}",
-                            "--fleet", "bench", "--lost-after", "30", *extra],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    links = [
+        a for n, port in enumerate(ports) for a in ("--link", f"udpin:127.0.0.1:{port}?network={n}")
+    ]
+    gcs = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "gcs",
+            *links,
+            "--zenoh-listen",
+            f"tcp/127.0.0.1:{zport}",
+            "--fleet",
+            "bench",
+            "--lost-after",
+            "30",
+            *extra,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         wait_started(gcs.pid)
     except BaseException:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.fuzz import cases
 from dialect.stream import Frame, FrameParser
 
@@ -59,14 +59,20 @@ def main() -> None:
     args = ap.parse_args()
     items = list(cases(args.cases, seed=args.seed))
     dt, found, errors, unaccounted = run_oceano(items)
-    print(f"oceano FrameParser: {args.cases} cases in {dt:.1f} s ({args.cases / dt:,.0f}/s), exceptions {errors}, "
-          f"bytes unaccounted {unaccounted}, intact frames recovered {found}/{args.cases} "
-          f"({found / args.cases:.2%})")
+    print(
+        f"oceano FrameParser: {args.cases} cases in {dt:.1f} s ({args.cases / dt:,.0f}/s), exceptions {errors}, "
+        f"bytes unaccounted {unaccounted}, intact frames recovered {found}/{args.cases} "
+        f"({found / args.cases:.2%})"
+    )
     dt2, found2, errors2 = run_pymavlink(items)
-    print(f"pymavlink parse_buffer (robust): {dt2:.1f} s ({args.cases / dt2:,.0f}/s), exceptions {errors2}, "
-          f"intact frames recovered {found2}/{args.cases} ({found2 / args.cases:.2%})")
-    print(f"ratio: oceano recovers {found / max(found2, 1):.2f}x the frames pymavlink does, at "
-          f"{dt2 / dt:.2f}x its speed")
+    print(
+        f"pymavlink parse_buffer (robust): {dt2:.1f} s ({args.cases / dt2:,.0f}/s), exceptions {errors2}, "
+        f"intact frames recovered {found2}/{args.cases} ({found2 / args.cases:.2%})"
+    )
+    print(
+        f"ratio: oceano recovers {found / max(found2, 1):.2f}x the frames pymavlink does, at "
+        f"{dt2 / dt:.2f}x its speed"
+    )
 
 
 if __name__ == "__main__":

@@ -32,10 +32,27 @@ from gcs.bus import BusConfig, BusOpenError, FleetBus  # noqa: E402 (after the p
 from gcs.demo import free_tcp_port  # noqa: E402
 
 FLEET = "bench"
-STATE = {"sysid": 1, "t_s": 1234.5, "x_m": 1532.25, "y_m": -812.5, "lat_deg": 57.0481234, "lon_deg": 9.9198765,
-         "speed_mps": 1.98, "heading_rad": 0.7853981, "yaw_rate_radps": 0.0012, "vx_mps": 1.40, "vy_mps": 1.40,
-         "sigma_pos_m": 0.41, "sigma_x_m": 0.40, "sigma_y_m": 0.42, "heading_sigma_rad": 0.015,
-         "mission_index": 12, "mission_total": 40, "nis": 2.7, "masked": 0}
+STATE = {
+    "sysid": 1,
+    "t_s": 1234.5,
+    "x_m": 1532.25,
+    "y_m": -812.5,
+    "lat_deg": 57.0481234,
+    "lon_deg": 9.9198765,
+    "speed_mps": 1.98,
+    "heading_rad": 0.7853981,
+    "yaw_rate_radps": 0.0012,
+    "vx_mps": 1.40,
+    "vy_mps": 1.40,
+    "sigma_pos_m": 0.41,
+    "sigma_x_m": 0.40,
+    "sigma_y_m": 0.42,
+    "heading_sigma_rad": 0.015,
+    "mission_index": 12,
+    "mission_total": 40,
+    "nis": 2.7,
+    "masked": 0,
+}
 
 
 def run(way: str, users: str, attempts: int, queries: int, puts: int) -> dict:
@@ -49,8 +66,14 @@ def run(way: str, users: str, attempts: int, queries: int, puts: int) -> dict:
         t0 = time.perf_counter()
         for i in range(attempts):
             try:
-                FleetBus(BusConfig.client((endpoint,), fleet=FLEET, connect_timeout_s=0,
-                                          credentials=("operator", f"guess-{i}"))).open().close()
+                FleetBus(
+                    BusConfig.client(
+                        (endpoint,),
+                        fleet=FLEET,
+                        connect_timeout_s=0,
+                        credentials=("operator", f"guess-{i}"),
+                    )
+                ).open().close()
             except BusOpenError:
                 refused += 1
         out["flood_per_s"] = attempts / (time.perf_counter() - t0)
@@ -59,7 +82,9 @@ def run(way: str, users: str, attempts: int, queries: int, puts: int) -> dict:
         out["reached_zenoh"] = attempts if way == "zenoh" else s.sessions_admitted
         # the operator logs in from another source, as the flood's source is spent
         operator = endpoint if way == "zenoh" else f"{endpoint}#bind=127.0.0.2:0"
-        cfg = BusConfig.client((operator,), fleet=FLEET, connect_timeout_s=2.0, credentials=("operator", "op-pw"))
+        cfg = BusConfig.client(
+            (operator,), fleet=FLEET, connect_timeout_s=2.0, credentials=("operator", "op-pw")
+        )
         bus.put(1, "state", STATE)
         with zenoh.open(cfg.to_zenoh()) as session:
             rtt = []
@@ -100,16 +125,32 @@ def main() -> None:
         users = Path(tmp) / "users.txt"
         users.write_text("operator:op-pw\n")
         users.chmod(0o600)
-        results = {way: run(way, str(users), args.attempts, args.queries, args.puts) for way in ("zenoh", "gate")}
-    keys = ("flood_per_s", "refused", "reached_zenoh", "get_ms_median", "get_ms_p99", "puts_per_s", "delivered")
+        results = {
+            way: run(way, str(users), args.attempts, args.queries, args.puts)
+            for way in ("zenoh", "gate")
+        }
+    keys = (
+        "flood_per_s",
+        "refused",
+        "reached_zenoh",
+        "get_ms_median",
+        "get_ms_p99",
+        "puts_per_s",
+        "delivered",
+    )
     print(f"{'':16}" + "".join(f"{k:>15}" for k in keys))
     for way, r in results.items():
-        print(f"{way:16}" + "".join(f"{r[k]:>15.3f}" if isinstance(r[k], float) else f"{r[k]:>15}" for k in keys))
+        print(
+            f"{way:16}"
+            + "".join(f"{r[k]:>15.3f}" if isinstance(r[k], float) else f"{r[k]:>15}" for k in keys)
+        )
     z, g = results["zenoh"], results["gate"]
-    print(f"gate / zenoh: wrong passwords checked {g['reached_zenoh']}/{z['reached_zenoh']} "
-          f"= {g['reached_zenoh'] / z['reached_zenoh']:.3f}; get round trip (median) "
-          f"{g['get_ms_median'] / z['get_ms_median']:.2f}x, p99 {g['get_ms_p99'] / z['get_ms_p99']:.2f}x; "
-          f"puts delivered {g['delivered'] / z['delivered']:.3f}x")
+    print(
+        f"gate / zenoh: wrong passwords checked {g['reached_zenoh']}/{z['reached_zenoh']} "
+        f"= {g['reached_zenoh'] / z['reached_zenoh']:.3f}; get round trip (median) "
+        f"{g['get_ms_median'] / z['get_ms_median']:.2f}x, p99 {g['get_ms_p99'] / z['get_ms_p99']:.2f}x; "
+        f"puts delivered {g['delivered'] / z['delivered']:.3f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -37,21 +37,47 @@ SLICES = 10  # puts of a period spread over this many slices
 
 def _state(vid: int, network: int, n: int) -> dict:
     # about what the GCS core puts for a fused state (~350 bytes)
-    return {"fleet": FLEET, "vessel": vid, "network": network, "sysid": vid % 1000, "kind": "oceano",
-            "t_s": 1234.5 + n * 0.2, "x_m": 1532.25 + vid, "y_m": -812.5 - vid, "lat_deg": 57.0481234,
-            "lon_deg": 9.9198765, "speed_mps": 1.98, "heading_rad": 0.7853981, "yaw_rate_radps": 0.0012,
-            "sigma_pos_m": 0.41, "sigma_x_m": 0.40, "sigma_y_m": 0.42, "heading_sigma_rad": 0.015,
-            "mission": {"path_id": 3, "current_index": 12, "total": 40, "held_end": 30, "progress": 0.3}}
+    return {
+        "fleet": FLEET,
+        "vessel": vid,
+        "network": network,
+        "sysid": vid % 1000,
+        "kind": "oceano",
+        "t_s": 1234.5 + n * 0.2,
+        "x_m": 1532.25 + vid,
+        "y_m": -812.5 - vid,
+        "lat_deg": 57.0481234,
+        "lon_deg": 9.9198765,
+        "speed_mps": 1.98,
+        "heading_rad": 0.7853981,
+        "yaw_rate_radps": 0.0012,
+        "sigma_pos_m": 0.41,
+        "sigma_x_m": 0.40,
+        "sigma_y_m": 0.42,
+        "heading_sigma_rad": 0.015,
+        "mission": {
+            "path_id": 3,
+            "current_index": 12,
+            "total": 40,
+            "held_end": 30,
+            "progress": 0.3,
+        },
+    }
 
 
 # ------------------------------------------------------------------------- roles
-def _gcs(index: int, networks: int, vessels: int, listen: str | None, connect: str | None, seconds: float) -> None:
+def _gcs(
+    index: int, networks: int, vessels: int, listen: str | None, connect: str | None, seconds: float
+) -> None:
     """A GCS process's bus: claims its networks, then puts ``vessels`` states at 5 Hz for ``seconds``."""
     from gcs.bus import BusConfig, FleetBus
     from gcs.mesh import MeshRole, MeshShell
 
-    cfg = (BusConfig(fleet=FLEET, listen=(listen,)) if listen else
-           BusConfig(fleet=FLEET, mode="peer", connect=(connect,), listen=()))
+    cfg = (
+        BusConfig(fleet=FLEET, listen=(listen,))
+        if listen
+        else BusConfig(fleet=FLEET, mode="peer", connect=(connect,), listen=())
+    )
     nets = list(range(index * networks, (index + 1) * networks))
     per_net = vessels // networks
     vids = [n * 1000 + s for n in nets for s in range(1, per_net + 1)]
@@ -103,7 +129,9 @@ def _subscriber(connect: str) -> None:
 
     with zenoh.open(BusConfig.client((connect,), fleet=FLEET).to_zenoh()) as session:
         session.declare_subscriber(f"oceano/{FLEET}/vessel/*/state", on_sample)
-        list(session.get(f"oceano/{FLEET}/vessel/*/link", timeout=5))  # declared at the router first
+        list(
+            session.get(f"oceano/{FLEET}/vessel/*/link", timeout=5)
+        )  # declared at the router first
         print("ready", flush=True)
         sys.stdin.readline()
         counting.set()
@@ -113,15 +141,33 @@ def _subscriber(connect: str) -> None:
         with lock:
             got = sorted(lat)
         owned = owners(session, FLEET)
-        q = (lambda p: got[min(len(got) - 1, int(p * len(got)))] * 1000.0) if got else (lambda p: float("nan"))
-        print(json.dumps({"received": len(got), "p50_ms": q(0.50), "p99_ms": q(0.99),
-                          "cpu_pct": 100.0 * cpu / wall, "owners": len(owned)}), flush=True)
+        q = (
+            (lambda p: got[min(len(got) - 1, int(p * len(got)))] * 1000.0)
+            if got
+            else (lambda p: float("nan"))
+        )
+        print(
+            json.dumps(
+                {
+                    "received": len(got),
+                    "p50_ms": q(0.50),
+                    "p99_ms": q(0.99),
+                    "cpu_pct": 100.0 * cpu / wall,
+                    "owners": len(owned),
+                }
+            ),
+            flush=True,
+        )
 
 
 # ------------------------------------------------------------------------- driver
 def _spawn(*args: str) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), *args],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(Path(__file__).resolve()), *args],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     line = proc.stdout.readline().strip()
     if line != "ready":
         proc.kill()
@@ -139,11 +185,39 @@ def run(processes: int, vessels: int, seconds: float) -> dict:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     per = vessels // processes
     networks = max(1, per // 250)
-    gcs = [_spawn("--role", "gcs", "--index", "0", "--networks", str(networks), "--vessels", str(per),
-                  "--listen", endpoint, "--seconds", str(seconds))]
+    gcs = [
+        _spawn(
+            "--role",
+            "gcs",
+            "--index",
+            "0",
+            "--networks",
+            str(networks),
+            "--vessels",
+            str(per),
+            "--listen",
+            endpoint,
+            "--seconds",
+            str(seconds),
+        )
+    ]
     for i in range(1, processes):
-        gcs.append(_spawn("--role", "gcs", "--index", str(i), "--networks", str(networks), "--vessels", str(per),
-                          "--connect", endpoint, "--seconds", str(seconds)))
+        gcs.append(
+            _spawn(
+                "--role",
+                "gcs",
+                "--index",
+                str(i),
+                "--networks",
+                str(networks),
+                "--vessels",
+                str(per),
+                "--connect",
+                endpoint,
+                "--seconds",
+                str(seconds),
+            )
+        )
     sub = _spawn("--role", "subscriber", "--connect", endpoint)
     time.sleep(1.0)  # the peers' routes settle
     _say(sub, "go")
@@ -158,9 +232,17 @@ def run(processes: int, vessels: int, seconds: float) -> dict:
     for p in [*gcs, sub]:
         p.wait(20)
     puts = sum(r["puts"] for r in results)
-    return {"processes": processes, "vessels": vessels, "puts": puts, "delivered": seen["received"] / puts,
-            "p50_ms": seen["p50_ms"], "p99_ms": seen["p99_ms"], "owners": seen["owners"],
-            "gcs_cpu_pct": [round(r["cpu_pct"], 1) for r in results], "subscriber_cpu_pct": seen["cpu_pct"]}
+    return {
+        "processes": processes,
+        "vessels": vessels,
+        "puts": puts,
+        "delivered": seen["received"] / puts,
+        "p50_ms": seen["p50_ms"],
+        "p99_ms": seen["p99_ms"],
+        "owners": seen["owners"],
+        "gcs_cpu_pct": [round(r["cpu_pct"], 1) for r in results],
+        "subscriber_cpu_pct": seen["cpu_pct"],
+    }
 
 
 def main() -> None:
@@ -171,7 +253,9 @@ def main() -> None:
     parser.add_argument("--vessels", type=int, default=1000)
     parser.add_argument("--listen")
     parser.add_argument("--connect")
-    parser.add_argument("--seconds", type=float, default=15.0, help="length of each run (s, default 15)")
+    parser.add_argument(
+        "--seconds", type=float, default=15.0, help="length of each run (s, default 15)"
+    )
     args = parser.parse_args()
     if args.role == "gcs":
         _gcs(args.index, args.networks, args.vessels, args.listen, args.connect, args.seconds)
@@ -182,14 +266,20 @@ def main() -> None:
     mesh = run(4, 1000, args.seconds)
     single = run(1, 1000, args.seconds)
     print(f"{1000} vessels at {RATE_HZ:g} Hz for {args.seconds:g} s, one subscriber process:")
-    print("setup            puts   delivered  p50 ms  p99 ms  owners  GCS CPU % (each)        subscriber CPU %")
+    print(
+        "setup            puts   delivered  p50 ms  p99 ms  owners  GCS CPU % (each)        subscriber CPU %"
+    )
     for name, r in (("4 GCS x 250", mesh), ("1 GCS x 1000", single)):
-        print(f"{name:<14} {r['puts']:>6}   {r['delivered']:9.4f}  {r['p50_ms']:6.2f}  {r['p99_ms']:6.1f}  "
-              f"{r['owners']:>6}  {', '.join(f'{c:.1f}' for c in r['gcs_cpu_pct']):<22}  {r['subscriber_cpu_pct']:.1f}")
-    print(f"mesh / single: delivered {mesh['delivered'] / single['delivered']:.3f}, "
-          f"p50 {mesh['p50_ms'] / single['p50_ms']:.2f}, p99 {mesh['p99_ms'] / single['p99_ms']:.2f}, "
-          f"largest GCS CPU {max(mesh['gcs_cpu_pct']) / max(single['gcs_cpu_pct']):.2f}, "
-          f"total GCS CPU {sum(mesh['gcs_cpu_pct']) / sum(single['gcs_cpu_pct']):.2f}")
+        print(
+            f"{name:<14} {r['puts']:>6}   {r['delivered']:9.4f}  {r['p50_ms']:6.2f}  {r['p99_ms']:6.1f}  "
+            f"{r['owners']:>6}  {', '.join(f'{c:.1f}' for c in r['gcs_cpu_pct']):<22}  {r['subscriber_cpu_pct']:.1f}"
+        )
+    print(
+        f"mesh / single: delivered {mesh['delivered'] / single['delivered']:.3f}, "
+        f"p50 {mesh['p50_ms'] / single['p50_ms']:.2f}, p99 {mesh['p99_ms'] / single['p99_ms']:.2f}, "
+        f"largest GCS CPU {max(mesh['gcs_cpu_pct']) / max(single['gcs_cpu_pct']):.2f}, "
+        f"total GCS CPU {sum(mesh['gcs_cpu_pct']) / sum(single['gcs_cpu_pct']):.2f}"
+    )
 
 
 if __name__ == "__main__":

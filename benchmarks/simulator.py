@@ -50,8 +50,10 @@ def physics_speeds(n_boats: int, sim_s: float) -> tuple[float, float]:
     params = fleet.boat
     rng = np.random.default_rng(0)
     n_periods = int(round(sim_s / 0.2))
-    U = np.stack([rng.uniform(50, 200, (n_periods, n_boats)),
-                  rng.uniform(-10, 10, (n_periods, n_boats))], axis=-1)
+    U = np.stack(
+        [rng.uniform(50, 200, (n_periods, n_boats)), rng.uniform(-10, 10, (n_periods, n_boats))],
+        axis=-1,
+    )
     x = np.zeros((n_boats, 5))
     t0 = time.perf_counter()
     for k in range(n_periods):
@@ -63,8 +65,13 @@ def physics_speeds(n_boats: int, sim_s: float) -> tuple[float, float]:
     for k in range(n_periods):
         for i in range(n_boats):
             u = U[k, i]
-            sol = solve_ivp(lambda tt, xx: f(tt, xx, u, params), (k * 0.2, k * 0.2 + 0.2), x[i],
-                            rtol=1e-6, atol=1e-8)
+            sol = solve_ivp(
+                lambda tt, xx: f(tt, xx, u, params),
+                (k * 0.2, k * 0.2 + 0.2),
+                x[i],
+                rtol=1e-6,
+                atol=1e-8,
+            )
             x[i] = sol.y[:, -1]
     peer = sim_s / (time.perf_counter() - t0)
     return ours, peer
@@ -75,12 +82,18 @@ def main() -> None:
     twenty, _ = fleet_speed(20, 100.0)
     print("full loop (physics + sensors + navigation + guidance + LQR + log):")
     print(f"  1 boat   : {one:8.1f} x real time  (target >= 50), cross-track RMS {rms:.2f} m")
-    print(f"  20 boats : {twenty:8.1f} x real time  (target >= 5), {20 * twenty:.0f} boat-seconds per s")
-    print("physics only, same model f, inputs held per 0.2 s; peer: scipy.integrate.solve_ivp "
-          "(RK45, rtol 1e-6) per boat per period:")
+    print(
+        f"  20 boats : {twenty:8.1f} x real time  (target >= 5), {20 * twenty:.0f} boat-seconds per s"
+    )
+    print(
+        "physics only, same model f, inputs held per 0.2 s; peer: scipy.integrate.solve_ivp "
+        "(RK45, rtol 1e-6) per boat per period:"
+    )
     for n, sim_s in ((1, 200.0), (20, 50.0)):
         ours, peer = physics_speeds(n, sim_s)
-        print(f"  {n:2d} boat(s): ours {ours:9.1f} x, solve_ivp {peer:7.1f} x, ratio {ours / peer:6.1f}")
+        print(
+            f"  {n:2d} boat(s): ours {ours:9.1f} x, solve_ivp {peer:7.1f} x, ratio {ours / peer:6.1f}"
+        )
 
 
 if __name__ == "__main__":

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig
-from estimator.errors import EstimatorStateError
-from estimator.kalman import H_SELECT, predict, update, wrap_angle
+from estimator.kalman import H_SELECT, predict, update
 from estimator.measurement import (
     REASONS,
     Measurement,
@@ -94,18 +94,15 @@ class VesselFilter:
         self.t_s: float | None = None
         if x0 is not None:
             self.x = np.array(x0, dtype=float).reshape(9)
-            self.P = np.array(P0, dtype=float).reshape(9, 9) if P0 is not None else np.diag(
-                np.asarray(self.config.init.sigma) ** 2
+            self.P = (
+                np.array(P0, dtype=float).reshape(9, 9)
+                if P0 is not None
+                else np.diag(np.asarray(self.config.init.sigma) ** 2)
             )
             self.t_s = float(t0_s) if t0_s is not None else 0.0
         self._transitions: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._masked = np.zeros(len(REASONS), dtype=np.int64)
         self._samples = dict.fromkeys(_SAMPLE_COUNTERS, 0)
-
-    @property
-    def initialised(self) -> bool:
-        """True once the filter holds a state."""
-        return self.x is not None
 
     @property
     def counts(self) -> dict[str, int]:
@@ -123,13 +120,6 @@ class VesselFilter:
             hit = self._transitions[dt] = self.model.transition(dt)
         return hit
 
-    def predict_to(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Predicted ``(x, P)`` at ``t_s`` without changing the filter."""
-        if self.x is None:
-            raise EstimatorStateError("predict_to: filter not initialised (no sample with a valid position yet)")
-        F, Q = self.model.transition(max(0.0, t_s - self.t_s))
-        return predict(self.x, self.P, F, Q)
-
     def step(self, m: Measurement) -> StepInfo:
         """Predict to ``m.t_s`` and fuse ``m``.
 
@@ -140,7 +130,7 @@ class VesselFilter:
         zT = m.z[:, None]
         vT = m.valid[:, None]
         lost = np.array([m.lost])
-        if self.x is None:
+        if self.x is None or self.P is None or self.t_s is None:
             ok, x0, pd0 = initial_state(zT, vT, lost, self.config, isotropic=False)
             if not ok[0]:
                 self._samples["uninitialised"] += 1
@@ -157,7 +147,13 @@ class VesselFilter:
         F, Q = self._transition(dt)
         x, P = predict(self.x, self.P, F, Q)
         prep = prepare(
-            zT, vT, lost, x[:8, None], np.diag(P)[:8, None], self.config, self.gate_threshold,
+            zT,
+            vT,
+            lost,
+            x[:8, None],
+            np.diag(P)[:8, None],
+            self.config,
+            self.gate_threshold,
             isotropic=False,
         )
         R = np.diag(prep.r[:, 0])

@@ -32,8 +32,11 @@ _STATE_FIELDS = np.array([0, 3, 1, 4, 2, 5, 6, 7])  # x, y, vx, vy, ax, ay, head
 _SIGMA_FIELDS = np.array([0, 3, 6])
 
 
-def boat_envelope_config(a_max_mps2: float = 1.5, alpha_max_radps2: float = 0.6,
-                         drag_per_s: tuple[float, float, float] = (0.9, 0.9, 1.0)) -> EstimatorConfig:
+def boat_envelope_config(
+    a_max_mps2: float = 1.5,
+    alpha_max_radps2: float = 0.6,
+    drag_per_s: tuple[float, float, float] = (0.9, 0.9, 1.0),
+) -> EstimatorConfig:
     """Estimator tuning for what a ~2 m survey boat can actually do, not what the planner asks.
 
     The planner keeps turns gentle (0.1 rad/s^2), but a boat joining a path, holding station or
@@ -43,8 +46,13 @@ def boat_envelope_config(a_max_mps2: float = 1.5, alpha_max_radps2: float = 0.6,
     Drag rates are the simulated boat's beta/m and beta_omega/I.
     """
     kx, ky, kw = drag_per_s
-    psd = (2 * kx * (a_max_mps2 / 2) ** 2, 2 * ky * (a_max_mps2 / 2) ** 2, 2 * kw * (alpha_max_radps2 / 2) ** 2)
+    psd = (
+        2 * kx * (a_max_mps2 / 2) ** 2,
+        2 * ky * (a_max_mps2 / 2) ** 2,
+        2 * kw * (alpha_max_radps2 / 2) ** 2,
+    )
     return EstimatorConfig(model=ModelConfig(drag_per_s=drag_per_s, jerk_psd=psd))
+
 
 def report_interval_s(rates_hz: Sequence[tuple[str, float]]) -> float:
     """Interval (s) of a stock boat's position reports at stream rates ``rates_hz`` (name, Hz):
@@ -85,13 +93,17 @@ class FusedState(NamedTuple):
 
     @property
     def sigma_pos_m(self) -> float:
-        return math.sqrt(self.sigma_x_m ** 2 + self.sigma_y_m ** 2)
+        return math.sqrt(self.sigma_x_m**2 + self.sigma_y_m**2)
 
 
 def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(t_s (B,), z (B, 8), valid (B, 8))`` in the estimator's component order."""
-    rows = np.array([(s.time_boot_ms, *s.values, s.valid) for s in samples], dtype=float).reshape(len(samples), 10)
-    valid = ((rows[:, 9].astype(np.int64)[:, None] >> DIALECT_OF) & 1).astype(bool)  # bit i: wire field i
+    rows = np.array([(s.time_boot_ms, *s.values, s.valid) for s in samples], dtype=float).reshape(
+        len(samples), 10
+    )
+    valid = ((rows[:, 9].astype(np.int64)[:, None] >> DIALECT_OF) & 1).astype(
+        bool
+    )  # bit i: wire field i
     return rows[:, 0] * 1e-3, rows[:, 1 + DIALECT_OF], valid
 
 
@@ -115,12 +127,19 @@ class Fusion:
         Interval of a stock boat's GLOBAL_POSITION_INT as the GCS sets it, s.
     """
 
-    def __init__(self, config: EstimatorConfig | None = None, max_gap_s: float = 10.0,
-                 max_gated_in_a_row: int = 10, autopilot: AutopilotNoise | None = None,
-                 standard_interval_s: float = 0.5) -> None:
+    def __init__(
+        self,
+        config: EstimatorConfig | None = None,
+        max_gap_s: float = 10.0,
+        max_gated_in_a_row: int = 10,
+        autopilot: AutopilotNoise | None = None,
+        standard_interval_s: float = 0.5,
+    ) -> None:
         self.filter = FleetFilter(config or boat_envelope_config())
         self.autopilot = autopilot or AutopilotNoise()
-        self.standard_filter = FleetFilter(autopilot_config(self.filter.config, self.autopilot, standard_interval_s))
+        self.standard_filter = FleetFilter(
+            autopilot_config(self.filter.config, self.autopilot, standard_interval_s)
+        )
         self.max_gap_s = max_gap_s
         self.max_gated_in_a_row = max_gated_in_a_row
         self.restarts = 0
@@ -168,7 +187,9 @@ class Fusion:
             return None
         return self._filter(vid).time(self._slot[vid])
 
-    def _restart_after_gaps(self, vid: int, samples: Sequence[VesselSample]) -> Sequence[VesselSample]:
+    def _restart_after_gaps(
+        self, vid: int, samples: Sequence[VesselSample]
+    ) -> Sequence[VesselSample]:
         """Samples to fuse; a silence longer than ``max_gap_s`` restarts the estimate.
 
         Predicting across a long gap is meaningless (and numerically hopeless for the matrix
@@ -201,8 +222,14 @@ class Fusion:
                 group = self._fuse_round(filt, group, floor, out, standard)
         return out
 
-    def _fuse_round(self, filt: FleetFilter, todo: dict[int, Sequence[VesselSample]], floor_m2: float,
-                    out: list[FusedState], standard: bool = False) -> dict[int, Sequence[VesselSample]]:
+    def _fuse_round(
+        self,
+        filt: FleetFilter,
+        todo: dict[int, Sequence[VesselSample]],
+        floor_m2: float,
+        out: list[FusedState],
+        standard: bool = False,
+    ) -> dict[int, Sequence[VesselSample]]:
         """One pass of ``filt`` over ``todo``; the samples left to fuse after a gate restart.
 
         A stock boat's report is its autopilot's estimate, which knows the boat's manoeuvres
@@ -231,7 +258,9 @@ class Fusion:
                 # the data, with this vessel's later samples fused into the new estimate.
                 self._gated[vid] = self._gated.get(vid, 0) + 1 if gated[j] else 0
                 restart = self._gated[vid] >= limit
-                if not (restart and standard):  # a stock boat's gated report starts the new estimate
+                if not (
+                    restart and standard
+                ):  # a stock boat's gated report starts the new estimate
                     self.samples_fused += 1
                     out.append(FusedState(vid, *rows[j], masked[j]))
                 if restart:
@@ -240,13 +269,15 @@ class Fusion:
                     self.reset(vid)
                     rest = j if standard else j + 1
                     if rest < start + n:
-                        again[vid] = todo[vid][rest - start:]
+                        again[vid] = todo[vid][rest - start :]
                     break
             start += n
         return again
 
     @staticmethod
-    def _rows(t: np.ndarray, x: np.ndarray, var: np.ndarray, floor_m2: float = 0.0) -> list[list[float]]:
+    def _rows(
+        t: np.ndarray, x: np.ndarray, var: np.ndarray, floor_m2: float = 0.0
+    ) -> list[list[float]]:
         """FusedState fields after the vessel id, one row per sample (NaN where not fused).
 
         The filter keeps the heading wrapped to (-π, π]; variances are clipped at 0, and the

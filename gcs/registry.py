@@ -14,7 +14,6 @@ relay).
 from __future__ import annotations
 
 import math
-
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -70,7 +69,9 @@ class VesselRecord:
     last_seq: int | None = None
     duplicate: bool = False
     hold_until_s: float = -math.inf  # joining: not declared lost before this
-    heard: bool = True  # False: restored from a state DB and not heard since (no link or address yet)
+    heard: bool = (
+        True  # False: restored from a state DB and not heard since (no link or address yet)
+    )
     _addr_seen: dict = field(default_factory=dict, repr=False)
     _backwards_at: deque = field(default_factory=lambda: deque(maxlen=8), repr=False)
 
@@ -84,8 +85,13 @@ class VesselRecord:
 class Registry:
     """Vessel presence keyed by vessel id (sans-IO: the caller passes the time)."""
 
-    def __init__(self, lost_after_s: float = 3.0, duplicate_window_s: float = 10.0,
-                 check_period_s: float = 0.05, retain_s: float = 600.0) -> None:
+    def __init__(
+        self,
+        lost_after_s: float = 3.0,
+        duplicate_window_s: float = 10.0,
+        check_period_s: float = 0.05,
+        retain_s: float = 600.0,
+    ) -> None:
         if not lost_after_s > 0:
             raise ValueError(f"lost_after_s={lost_after_s!r}: must be > 0")
         if not retain_s > 0:
@@ -117,11 +123,21 @@ class Registry:
         reading its state to running) and is *found* by its first frame."""
         if vid not in self.vessels:
             # (seen at 0 s, long ago, until the first tick: a time a status reply can carry)
-            self.vessels[vid] = VesselRecord(vid, 0, "", None, kind, 0.0, 0.0, heard=False, hold_until_s=math.inf)
+            self.vessels[vid] = VesselRecord(
+                vid, 0, "", None, kind, 0.0, 0.0, heard=False, hold_until_s=math.inf
+            )
             self.restored[vid] = grace_s
 
-    def seen(self, vid: int, compid: int, seq: int, link: str, addr: object, now_s: float,
-             kind: str = "oceano") -> list[RegistryEvent]:
+    def seen(
+        self,
+        vid: int,
+        compid: int,
+        seq: int,
+        link: str,
+        addr: object,
+        now_s: float,
+        kind: str = "oceano",
+    ) -> list[RegistryEvent]:
         """Record a frame from vessel ``vid``; return what that changes."""
         events: list[RegistryEvent] = []
         rec = self.vessels.get(vid)
@@ -138,14 +154,21 @@ class Registry:
         where = (link, addr)
         rec._addr_seen[where] = now_s
         live = [w for w, t in rec._addr_seen.items() if now_s - t <= self.lost_after_s]
-        if len(rec._addr_seen) > 2 * len(live) + 4:  # bounded: addresses silent for long are dropped
-            rec._addr_seen = {w: t for w, t in rec._addr_seen.items() if now_s - t <= self.lost_after_s}
+        if (
+            len(rec._addr_seen) > 2 * len(live) + 4
+        ):  # bounded: addresses silent for long are dropped
+            rec._addr_seen = {
+                w: t for w, t in rec._addr_seen.items() if now_s - t <= self.lost_after_s
+            }
         if len(live) > 1:
             self.duplicate_frames += 1
         if len(live) > 1 and not rec.duplicate:
             rec.duplicate = True
-            events.append(DuplicateSysid(vid, f"{describe(vid)}: one system id heard from {len(live)} addresses: "
-                                                f"{live}"))
+            events.append(
+                DuplicateSysid(
+                    vid, f"{describe(vid)}: one system id heard from {len(live)} addresses: {live}"
+                )
+            )
         if rec.last_seq is not None:
             gap = serial_delta(seq, rec.last_seq, UINT8_RANGE)  # 255 -> 0 is one step, no loss
             if gap <= 0:
@@ -154,9 +177,13 @@ class Registry:
                 recent = [t for t in rec._backwards_at if now_s - t <= self.duplicate_window_s]
                 if len(recent) >= 4 and not rec.duplicate:
                     rec.duplicate = True
-                    events.append(DuplicateSysid(
-                        vid, f"{describe(vid)}: sequence numbers ran backwards {len(recent)} times in "
-                               f"{self.duplicate_window_s:g} s (two senders with one id?)"))
+                    events.append(
+                        DuplicateSysid(
+                            vid,
+                            f"{describe(vid)}: sequence numbers ran backwards {len(recent)} times in "
+                            f"{self.duplicate_window_s:g} s (two senders with one id?)",
+                        )
+                    )
             else:
                 rec.seq_lost += gap - 1
         rec.last_seq = seq
@@ -191,4 +218,3 @@ class Registry:
         for vid in gone:
             del self.vessels[vid]
         return events
-

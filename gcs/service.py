@@ -226,7 +226,7 @@ class GcsService:
                         self.stats.fault(where, exc)
                 try:
                     await asyncio.wait_for(stop.wait(), TICK_S)
-                except asyncio.TimeoutError:
+                except TimeoutError:
                     pass
         finally:
             self.close()

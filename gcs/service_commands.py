@@ -31,17 +31,26 @@ def operator_files(core: GcsCore, config: GcsConfig) -> OperatorFiles:
     configuration's own files), read off the loop (:mod:`gcs.files`)."""
     paths = config.paths
     own = [m.file for m in config.missions] + ([config.survey.area] if config.survey.area else [])
-    core.files = FileAccess(allowed_folders(paths.missions, [f for f in own if Path(f).is_file()]),
-                            paths.max_file_bytes)
+    core.files = FileAccess(
+        allowed_folders(paths.missions, [f for f in own if Path(f).is_file()]), paths.max_file_bytes
+    )
     return OperatorFiles(core.files, core.config.origin, paths.read_timeout_s)
 
 
 class Commands:
     """Commands into ``core``; ``execute`` carries out their actions, ``status`` is the service's counters."""
 
-    def __init__(self, core: GcsCore, config: GcsConfig, files: OperatorFiles, stats: ServiceStats, mesh: Any,
-                 clock: Callable[[], float], execute: Callable[[list[Action]], None],
-                 status: Callable[[], dict]) -> None:
+    def __init__(
+        self,
+        core: GcsCore,
+        config: GcsConfig,
+        files: OperatorFiles,
+        stats: ServiceStats,
+        mesh: Any,
+        clock: Callable[[], float],
+        execute: Callable[[list[Action]], None],
+        status: Callable[[], dict],
+    ) -> None:
         self.core = core
         self.config = config
         self.files = files
@@ -81,8 +90,10 @@ class Commands:
         except Exception as exc:  # a bug: the operator gets a typed error, the service goes on
             self.stats.command_errors += 1
             self.stats.fault("command", exc)
-            raise CommandFailed(f"command {request.get('verb') if isinstance(request, dict) else request!r} "
-                                f"failed inside the GCS: {type(exc).__name__}: {exc}") from exc
+            raise CommandFailed(
+                f"command {request.get('verb') if isinstance(request, dict) else request!r} "
+                f"failed inside the GCS: {type(exc).__name__}: {exc}"
+            ) from exc
         self.execute(actions)
         if result.get("stats") is not None and isinstance(result.get("vessels"), list):
             result["service"] = self.status()  # a status: the service's counters too
@@ -108,9 +119,17 @@ class Commands:
             if m.vid == vid:
                 self._assigned.add(vid)
                 try:
-                    _, actions = self.core.command({"verb": "assign", "vessel": vid, "mission": m.file,
-                                                    "offset_m": list(m.offset_m), "start": m.start}, self.clock(),
-                                                   files=TRUSTED)  # the config's own: trusted
+                    _, actions = self.core.command(
+                        {
+                            "verb": "assign",
+                            "vessel": vid,
+                            "mission": m.file,
+                            "offset_m": list(m.offset_m),
+                            "start": m.start,
+                        },
+                        self.clock(),
+                        files=TRUSTED,
+                    )  # the config's own: trusted
                 except CommandError as exc:
                     log.error("configured mission for vessel %d: %s", vid, exc)
                     return

@@ -32,8 +32,12 @@ class FusePump:
     runs once the loop has read what had arrived, not once per datagram.
     """
 
-    def __init__(self, core: GcsCore, execute: Callable[[list[Action]], None],
-                 fault: Callable[[str, BaseException], None]) -> None:
+    def __init__(
+        self,
+        core: GcsCore,
+        execute: Callable[[list[Action]], None],
+        fault: Callable[[str, BaseException], None],
+    ) -> None:
         self.core = core
         self.execute = execute
         self.fault = fault
@@ -61,8 +65,16 @@ class FusePump:
 class RadioLinks:
     """The oceano links of one service (``link0``, ``link1``, ... by their place in the configuration)."""
 
-    def __init__(self, core: GcsCore, config: GcsConfig, wall: Callable[[], float], clock: Callable[[], float],
-                 stats: ServiceStats, execute: Callable[[list[Action]], None], fused: Callable[[], None]) -> None:
+    def __init__(
+        self,
+        core: GcsCore,
+        config: GcsConfig,
+        wall: Callable[[], float],
+        clock: Callable[[], float],
+        stats: ServiceStats,
+        execute: Callable[[list[Action]], None],
+        fused: Callable[[], None],
+    ) -> None:
         self.core = core
         self.wall = wall
         self.clock = clock
@@ -71,12 +83,20 @@ class RadioLinks:
         self.fused = fused  # the frames handled: fuse what is ready (one vectorised pass per burst)
         self.links: dict[str, Link] = {}
         tc = config.tlog_config
-        self.tlog = TlogWriter(tc.path, rotate_bytes=tc.rotate_bytes, rotate_s=tc.rotate_s, wall=wall) if tc else None
+        self.tlog = (
+            TlogWriter(tc.path, rotate_bytes=tc.rotate_bytes, rotate_s=tc.rotate_s, wall=wall)
+            if tc
+            else None
+        )
 
     async def open(self, name: str, lc: LinkConfig) -> None:
-        link = await open_link(lc.url, lambda data, addr, name=name: self._on_data(name, data, addr))
+        link = await open_link(
+            lc.url, lambda data, addr, name=name: self._on_data(name, data, addr)
+        )
         self.links[name] = link
-        self.core.add_link(name, datagram=is_datagram(link), network=lc.network, accept_unsigned=lc.accept_unsigned)
+        self.core.add_link(
+            name, datagram=is_datagram(link), network=lc.network, accept_unsigned=lc.accept_unsigned
+        )
         log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
 
     def _on_data(self, name: str, data: bytes, addr: Any) -> None:
@@ -89,11 +109,15 @@ class RadioLinks:
             return
         if self.tlog is not None and frames:
             t = self.wall()
-            for f in frames:  # logged before they are processed; a failing write is counted, never raised
+            for f in (
+                frames
+            ):  # logged before they are processed; a failing write is counted, never raised
                 self.tlog.write(t, f.raw)
         try:
             actions = self.core.handle(name, addr, frames, now_s)
-        except Exception as exc:  # the service keeps running; the tlog holds the input for a post-mortem
+        except (
+            Exception
+        ) as exc:  # the service keeps running; the tlog holds the input for a post-mortem
             self.stats.fault("handle", exc)
             return
         self.execute(actions)

@@ -21,8 +21,15 @@ log = logging.getLogger("oceano.gcs")
 class MavlinkOut:
     """The endpoints of one service; ``clock`` in GCS s, ``time_scale`` GCS s per wall s."""
 
-    def __init__(self, core: GcsCore, config: GcsConfig, signings: Sequence[Any], clock: Callable[[], float],
-                 time_scale: float, execute: Callable[[Iterable[Action]], None]) -> None:
+    def __init__(
+        self,
+        core: GcsCore,
+        config: GcsConfig,
+        signings: Sequence[Any],
+        clock: Callable[[], float],
+        time_scale: float,
+        execute: Callable[[Iterable[Action]], None],
+    ) -> None:
         self.core = core
         self.outs: Sequence[MavlinkOutConfig] = config.mavlink_outs
         self.signings = signings
@@ -38,8 +45,14 @@ class MavlinkOut:
         for out, signing in zip(self.outs, self.signings):
             fleet = CoreFleet(self.core, self.execute, network=out.network)
             # Clients beat at 1 Hz of wall time: their silence is judged in wall-rate seconds.
-            self.endpoints.append(await ProxyEndpoint(out.url, ProxyCore(fleet, signing=signing), self.clock,
-                                                      peer_clock=lambda: self.clock() / self.time_scale).open())
+            self.endpoints.append(
+                await ProxyEndpoint(
+                    out.url,
+                    ProxyCore(fleet, signing=signing),
+                    self.clock,
+                    peer_clock=lambda: self.clock() / self.time_scale,
+                ).open()
+            )
             log.info("MAVLink out (vehicle proxy): %s, network %d", out.url, out.network)
 
     def tick(self, now_s: float) -> None:

@@ -38,9 +38,15 @@ class ServiceReport:
     def service_status(self) -> dict:
         """The service's own counters (published, faults, tlog, store, MAVLink out, bus)."""
         s = self.stats
-        out: dict = {"datagrams": s.datagrams, "published": dict(s.published), "commands": s.commands,
-                     "command_errors": s.command_errors, "publish_errors": s.publish_errors,
-                     "faults": dict(s.faults), "files": dict(self.files.stats)}
+        out: dict = {
+            "datagrams": s.datagrams,
+            "published": dict(s.published),
+            "commands": s.commands,
+            "command_errors": s.command_errors,
+            "publish_errors": s.publish_errors,
+            "faults": dict(s.faults),
+            "files": dict(self.files.stats),
+        }
         out.update(self.output_status())
         if self.mavlink_out.endpoints:
             out["mavlink_out"] = self.mavlink_out.status()
@@ -55,11 +61,15 @@ class ServiceReport:
     def summary(self) -> dict:
         """The exit summary: counters, the core's, every vessel's status, the link plans, MAVLink out."""
         now = self.clock()
-        return {"stats": self.stats.__dict__ | {}, "core": dict(self.core.stats), **self.output_status(),
-                "mesh": self.mesh.role.describe() if self.mesh is not None else None,
-                "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
-                "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()},
-                "mavlink_out": self.mavlink_out.status()}
+        return {
+            "stats": self.stats.__dict__ | {},
+            "core": dict(self.core.stats),
+            **self.output_status(),
+            "mesh": self.mesh.role.describe() if self.mesh is not None else None,
+            "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
+            "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()},
+            "mavlink_out": self.mavlink_out.status(),
+        }
 
 
 __all__ = ["ServiceReport"]

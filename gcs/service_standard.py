@@ -26,13 +26,23 @@ log = logging.getLogger("oceano.gcs")
 class StandardLinks:
     """The MAVSDK links of one service: ``execute`` carries out actions, ``fused`` asks for a flush."""
 
-    def __init__(self, core: GcsCore, config: GcsConfig, clock: Callable[[], float], time_scale: float,
-                 states: StatesWriter, execute: Callable[[list[Action]], None], fused: Callable[[], None],
-                 fault: Callable[[str, BaseException], None]) -> None:
+    def __init__(
+        self,
+        core: GcsCore,
+        config: GcsConfig,
+        clock: Callable[[], float],
+        time_scale: float,
+        states: StatesWriter,
+        execute: Callable[[list[Action]], None],
+        fused: Callable[[], None],
+        fault: Callable[[str, BaseException], None],
+    ) -> None:
         self.core = core
         self.config = config
         self.clock = clock
-        self.time_scale = time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
+        self.time_scale = (
+            time_scale  # GCS seconds per wall second (MAVSDK's timeouts are wall time)
+        )
         self.states = states
         self.execute = execute
         self.fused = fused
@@ -48,26 +58,37 @@ class StandardLinks:
         def vid(sysid: int) -> int:
             return vessel_id(network, sysid)
 
-        io = VesselIO(samples=lambda sysid, samples, hb: self._on_samples(name, network, sysid, samples, hb),
-                      mission=lambda sysid: self.core.stock_mission(vid(sysid)),
-                      progress=lambda sysid: self.core.mark_dirty([vid(sysid)]),
-                      notice=lambda level, text, sysid: self.execute([Notice(level, text, vid(sysid))]),
-                      clock=self.clock, origin=self.config.origin.geo,
-                      rates_hz=self.core.replanner.standard_rates_hz,
-                      # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
-                      bytes_per_s=self.config.radio.baud / 10 * self.time_scale,
-                      timeout_s=transfer_timeout_s(self.time_scale),
-                      ops=self._ops.setdefault(network, {}),
-                      raw_fix=lambda sysid, t_s, x_m, y_m: self.states.fix(vid(sysid), t_s, x_m, y_m))
+        io = VesselIO(
+            samples=lambda sysid, samples, hb: self._on_samples(name, network, sysid, samples, hb),
+            mission=lambda sysid: self.core.stock_mission(vid(sysid)),
+            progress=lambda sysid: self.core.mark_dirty([vid(sysid)]),
+            notice=lambda level, text, sysid: self.execute([Notice(level, text, vid(sysid))]),
+            clock=self.clock,
+            origin=self.config.origin.geo,
+            rates_hz=self.core.replanner.standard_rates_hz,
+            # MAVSDK waits in wall seconds; a sped-up link's airtime is shorter in wall time.
+            bytes_per_s=self.config.radio.baud / 10 * self.time_scale,
+            timeout_s=transfer_timeout_s(self.time_scale),
+            ops=self._ops.setdefault(network, {}),
+            raw_fix=lambda sysid, t_s, x_m, y_m: self.states.fix(vid(sysid), t_s, x_m, y_m),
+        )
         link = StandardLink(name, url, io)
         self.links[name] = link
         self._tasks.append(asyncio.ensure_future(link.run()))
         log.info("link %s: %s (standard, MAVSDK)", name, url)
 
-    def _on_samples(self, link: str, network: int, sysid: int, samples: list, heartbeat: dict) -> None:
+    def _on_samples(
+        self, link: str, network: int, sysid: int, samples: list, heartbeat: dict
+    ) -> None:
         try:
-            actions = self.core.ingest_samples(sysid, samples, self.clock(), link=f"{link}:mavsdk",
-                                               heartbeat=heartbeat, network=network)
+            actions = self.core.ingest_samples(
+                sysid,
+                samples,
+                self.clock(),
+                link=f"{link}:mavsdk",
+                heartbeat=heartbeat,
+                network=network,
+            )
         except Exception as exc:
             self.fault("standard_samples", exc)
             return

@@ -34,14 +34,31 @@ class StatesWriter:
 
     def fix(self, vid: int, t_s: float, x_m: float, y_m: float) -> None:
         """A stock boat's receiver fix (GPS_RAW_INT, local ENU m): for the fused-vs-raw check only."""
-        self.write({"schema": SCHEMA_GNSS, "vessel": vid, "sysid": split(vid)[1], "t_s": round(t_s, 3),
-                    "x_m": round(x_m, 3), "y_m": round(y_m, 3)})
+        self.write(
+            {
+                "schema": SCHEMA_GNSS,
+                "vessel": vid,
+                "sysid": split(vid)[1],
+                "t_s": round(t_s, 3),
+                "x_m": round(x_m, 3),
+                "y_m": round(y_m, 3),
+            }
+        )
 
     def samples(self, network: int, sysid: int, samples: Iterable[Any]) -> None:
         """A stock boat's samples (:class:`dialect.messages.VesselSample`) as they reached the core."""
         for smp in samples:
-            self.write({"schema": SCHEMA_SAMPLE, "vessel": vessel_id(network, sysid), "sysid": sysid, "t_s": smp.t_s,
-                        "x_m": smp.x_m, "y_m": smp.y_m, "valid": int(smp.valid)})
+            self.write(
+                {
+                    "schema": SCHEMA_SAMPLE,
+                    "vessel": vessel_id(network, sysid),
+                    "sysid": sysid,
+                    "t_s": smp.t_s,
+                    "x_m": smp.x_m,
+                    "y_m": smp.y_m,
+                    "valid": int(smp.valid),
+                }
+            )
 
     def close(self) -> None:
         if self._file is not None:

@@ -24,8 +24,14 @@ RETRY_S = 1.0  # GCS seconds between tries after a failed write
 class Persistence:
     """The state DB at ``path`` for ``core`` (None: nothing is stored); ``clock`` in GCS s."""
 
-    def __init__(self, core: GcsCore, path: str | None, fresh: bool, clock: Callable[[], float],
-                 fault: Callable[[str, BaseException], None] = lambda where, exc: None) -> None:
+    def __init__(
+        self,
+        core: GcsCore,
+        path: str | None,
+        fresh: bool,
+        clock: Callable[[], float],
+        fault: Callable[[str, BaseException], None] = lambda where, exc: None,
+    ) -> None:
         self.core = core
         self.fault = fault
         self.store = None
@@ -61,7 +67,9 @@ class Persistence:
             try:
                 self.store.save(core.snapshot(sorted(dirty)))
                 self.store.save_channels(channels)
-            except StoreError as exc:  # a full disk must not stop fusion: keep it dirty, retry in 1 s
+            except (
+                StoreError
+            ) as exc:  # a full disk must not stop fusion: keep it dirty, retry in 1 s
                 core.mark_dirty(dirty)
                 core.dirty_channels.update(c.network for c in channels)
                 self._retry_at = now_s + RETRY_S

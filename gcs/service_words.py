@@ -43,8 +43,16 @@ class Tally:
 class Narrator:
     """The words of one service over ``core``; ``mesh`` is its :class:`gcs.mesh.MeshShell` or None."""
 
-    def __init__(self, core: GcsCore, config: GcsConfig, stats: ServiceStats, bus: Any, mesh: Any,
-                 clock: Callable[[], float], summary_period_s: float = SUMMARY_PERIOD_S) -> None:
+    def __init__(
+        self,
+        core: GcsCore,
+        config: GcsConfig,
+        stats: ServiceStats,
+        bus: Any,
+        mesh: Any,
+        clock: Callable[[], float],
+        summary_period_s: float = SUMMARY_PERIOD_S,
+    ) -> None:
         self.core = core
         self.config = config
         self.stats = stats
@@ -87,37 +95,54 @@ class Narrator:
             parts.append(f"Zenoh {z.mode} of {', '.join(z.connect)}, fleet {self.config.fleet}")
         else:
             parts.append(f"Zenoh {z.mode} on {', '.join(z.listen)}, fleet {self.config.fleet}")
-        outs = [o.url + (f" (network {o.network})" if o.network else "") for o in self.config.mavlink_outs]
+        outs = [
+            o.url + (f" (network {o.network})" if o.network else "")
+            for o in self.config.mavlink_outs
+        ]
         parts.append(f"MAVLink out {', '.join(outs)}" if outs else "no MAVLink out")
         if self.mesh is not None:
             r = self.mesh.role
             nets = ", ".join(map(str, sorted(r.networks)))
-            parts.append(f"GCS {r.name!r} standing by for {r.standby_for!r} (network {nets}, listening only)"
-                         if r.standby else f"GCS {r.name!r} owning network {nets} (term {r.term})")
+            parts.append(
+                f"GCS {r.name!r} standing by for {r.standby_for!r} (network {nets}, listening only)"
+                if r.standby
+                else f"GCS {r.name!r} owning network {nets} (term {r.term})"
+            )
         return "GCS up: " + "; ".join(parts)
 
     def _finished_paths(self) -> set[tuple[int, int]]:
-        return {(v.vid, v.path.path_id) for v in self.core.vessels.values()
-                if v.path is not None and v.path.finished}
+        return {
+            (v.vid, v.path.path_id)
+            for v in self.core.vessels.values()
+            if v.path is not None and v.path.finished
+        }
 
     def say(self, now_s: float) -> None:
         """Say once that a mission finished, and the fleet summary every summary period."""
         if now_s >= self._next_finished_check:
             self._next_finished_check = now_s + FINISHED_CHECK_S
             finished = self._finished_paths()
-            self._finished_said &= finished  # the paths vessels hold now: bounded by the fleet, not the season
+            self._finished_said &= (
+                finished  # the paths vessels hold now: bounded by the fleet, not the season
+            )
             for key in sorted(finished - self._finished_said):
                 self._finished_said.add(key)
                 v = self.core.vessels[key[0]]
                 total = v.path.total if v.path is not None else 0  # (finished: it holds a path)
-                words.info("%s finished its mission (path %d, %d sub-waypoints)", v.name, key[1], total)
+                words.info(
+                    "%s finished its mission (path %d, %d sub-waypoints)", v.name, key[1], total
+                )
         if now_s - self._summary.t_s >= self.summary_period_s:
             tally = self.tally(now_s)
             words.info("%s", self.describe_summary(self._summary, tally))
             self._summary = tally
 
     def tally(self, now_s: float) -> Tally:
-        acked = sum(v.path.counters()["windows_acked"] for v in self.core.vessels.values() if v.path is not None)
+        acked = sum(
+            v.path.counters()["windows_acked"]
+            for v in self.core.vessels.values()
+            if v.path is not None
+        )
         return Tally(now_s, self.core.stats["samples"], sum(self.core.refused.values()), acked)
 
     def describe_summary(self, before: Tally, now: Tally) -> str:
@@ -125,10 +150,12 @@ class Narrator:
         lost = sum(self.core.is_lost(vid) for vid in self.core.vessels)
         heard = len(self.core.vessels) - lost
         span_s = max(now.t_s - before.t_s, 1e-9)
-        line = (f"fleet: {heard} vessel{'' if heard == 1 else 's'} heard, {lost} lost; "
-                f"{(now.samples - before.samples) / span_s:.1f} samples/s, "
-                f"{now.refused - before.refused} frames refused, "
-                f"{max(now.acked - before.acked, 0)} uplink windows acked in the last {span_s:.0f} s")
+        line = (
+            f"fleet: {heard} vessel{'' if heard == 1 else 's'} heard, {lost} lost; "
+            f"{(now.samples - before.samples) / span_s:.1f} samples/s, "
+            f"{now.refused - before.refused} frames refused, "
+            f"{max(now.acked - before.acked, 0)} uplink windows acked in the last {span_s:.0f} s"
+        )
         faults = sum(self.stats.faults.values())
         if faults:
             line += f"; {faults} fault{'' if faults == 1 else 's'} so far (oceano command status)"

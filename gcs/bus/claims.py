@@ -87,12 +87,19 @@ def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Cl
     ``gcs``; the plans by network from their owners; the counters summed; every GCS's own part
     under ``gcs``. Any other verb: ``{"by_gcs": {name: envelope}}``, ok when every reply is.
     """
-    ok = {n: e["result"] for n, e in replies.items() if e.get("ok") and isinstance(e.get("result"), dict)}
+    ok = {
+        n: e["result"]
+        for n, e in replies.items()
+        if e.get("ok") and isinstance(e.get("result"), dict)
+    }
     errors = {n: e.get("error") for n, e in replies.items() if not e.get("ok")}
     if verb != "status":
         return {"ok": bool(replies) and not errors, "result": {"by_gcs": dict(replies)}}
     if not ok:
-        return {"ok": False, "error": {"type": "CommandReplyError", "message": f"no GCS answered status: {errors}"}}
+        return {
+            "ok": False,
+            "error": {"type": "CommandReplyError", "message": f"no GCS answered status: {errors}"},
+        }
     vessels: dict[int, dict] = {}
     plans: dict[str, dict] = {}
     stats: dict[str, float] = {}
@@ -114,8 +121,14 @@ def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Cl
                 plans.setdefault(str(net), p)
         _add(stats, r.get("stats"))
         _add(refused, r.get("refused"))
-    result = {"vessels": [vessels[k] for k in sorted(vessels)], "plans": dict(sorted(plans.items())),
-              "plan": plans.get("0"), "stats": stats, "refused": refused, "gcs": per_gcs}
+    result = {
+        "vessels": [vessels[k] for k in sorted(vessels)],
+        "plans": dict(sorted(plans.items())),
+        "plan": plans.get("0"),
+        "stats": stats,
+        "refused": refused,
+        "gcs": per_gcs,
+    }
     if errors:
         result["errors"] = errors
     return {"ok": True, "result": result}

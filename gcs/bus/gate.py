@@ -67,16 +67,25 @@ class LoginThrottle:
     kept; the one unused longest goes first, so memory stays bounded whatever the sources.
     """
 
-    def __init__(self, rate_per_s: float, burst: int, exempt: tuple[str, ...] = LOOPBACK,
-                 max_sources: int = 4096) -> None:
+    def __init__(
+        self,
+        rate_per_s: float,
+        burst: int,
+        exempt: tuple[str, ...] = LOOPBACK,
+        max_sources: int = 4096,
+    ) -> None:
         if not (rate_per_s > 0 and burst >= 1 and max_sources >= 1):
-            raise BusConfigError(f"login throttle rate_per_s={rate_per_s!r}, burst={burst!r}: "
-                                 "need rate_per_s > 0 and burst >= 1")
+            raise BusConfigError(
+                f"login throttle rate_per_s={rate_per_s!r}, burst={burst!r}: "
+                "need rate_per_s > 0 and burst >= 1"
+            )
         self._exempt = parse_networks(exempt)
         self.rate_per_s = float(rate_per_s)
         self.burst = int(burst)
         self._max = max_sources
-        self._buckets: OrderedDict[str, tuple[float, float]] = OrderedDict()  # source -> (tokens, at_s)
+        self._buckets: OrderedDict[str, tuple[float, float]] = (
+            OrderedDict()
+        )  # source -> (tokens, at_s)
 
     @staticmethod
     def source_key(address: str) -> str:
@@ -137,8 +146,13 @@ class LoginGate:
     it and closes every relayed connection. At most ``max_connections`` are relayed at a time.
     """
 
-    def __init__(self, listen: tuple[str, int], target: tuple[str, int], throttle: LoginThrottle,
-                 max_connections: int = 256) -> None:
+    def __init__(
+        self,
+        listen: tuple[str, int],
+        target: tuple[str, int],
+        throttle: LoginThrottle,
+        max_connections: int = 256,
+    ) -> None:
         self._listen = listen
         self._target = target
         self._throttle = throttle
@@ -162,14 +176,19 @@ class LoginGate:
     def open(self) -> LoginGate:
         host, port = self._listen
         try:
-            self._sock = socket.create_server((host, port), family=socket.AF_INET6 if ":" in host else socket.AF_INET,
-                                              reuse_port=False, backlog=128)
+            self._sock = socket.create_server(
+                (host, port),
+                family=socket.AF_INET6 if ":" in host else socket.AF_INET,
+                reuse_port=False,
+                backlog=128,
+            )
         except OSError as exc:
             raise BusOpenError(f"login gate on {host}:{port}: {exc.strerror or exc}") from exc
         self._sock.setblocking(False)
         ready = threading.Event()
-        self._thread = threading.Thread(target=self._run, args=(ready,), name=f"zenoh-gate-{self.port}",
-                                        daemon=True)
+        self._thread = threading.Thread(
+            target=self._run, args=(ready,), name=f"zenoh-gate-{self.port}", daemon=True
+        )
         self._thread.start()
         if not ready.wait(10.0) or self._failed is not None:
             why = self._failed or "did not start within 10 s"
@@ -234,7 +253,9 @@ class LoginGate:
             return
         peer = writer.get_extra_info("peername")
         try:
-            allowed = bool(peer) and self._throttle.allow(peer[0], asyncio.get_running_loop().time())
+            allowed = bool(peer) and self._throttle.allow(
+                peer[0], asyncio.get_running_loop().time()
+            )
         except ValueError:  # not an IP address: nothing a TCP listener should see
             allowed = False
         if not allowed:

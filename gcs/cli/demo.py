@@ -24,27 +24,70 @@ PROGRESS_EVERY_S = 10.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--boats", type=int, default=None, help="number of SITL boats (default 3; 4 with --survey)")
-    parser.add_argument("--survey", action="store_true",
-                        help="a fleet survey of the Limfjord area instead of missions; the last boat drops out halfway")
-    parser.add_argument("--standard-boats", type=int, default=0, metavar="M",
-                        help="M more boats as stock ArduPilot boats (no oceano dialect), driven through MAVSDK")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="simulated seconds at most (default 900; 2400 with --survey; the demo ends when every "
-                             "boat finishes, or the survey is complete)")
-    parser.add_argument("--loss", type=float, default=0.05, help="random packet loss on the radio (default 0.05)")
-    parser.add_argument("--speed", type=float, default=5.0, metavar="X",
-                        help="simulated time runs X times faster than the wall clock (default 5)")
-    parser.add_argument("--out", default="demo-out", metavar="DIR", help="summary.json, plots, logs (default demo-out)")
-    parser.add_argument("--summary-out", default=None, metavar="FILE",
-                        help="where the summary (JSON) goes (default DIR/summary.json)")
-    parser.add_argument("--json", action="store_true", help="print the summary as JSON instead of the text lines")
+    parser.add_argument(
+        "--boats", type=int, default=None, help="number of SITL boats (default 3; 4 with --survey)"
+    )
+    parser.add_argument(
+        "--survey",
+        action="store_true",
+        help="a fleet survey of the Limfjord area instead of missions; the last boat drops out halfway",
+    )
+    parser.add_argument(
+        "--standard-boats",
+        type=int,
+        default=0,
+        metavar="M",
+        help="M more boats as stock ArduPilot boats (no oceano dialect), driven through MAVSDK",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="simulated seconds at most (default 900; 2400 with --survey; the demo ends when every "
+        "boat finishes, or the survey is complete)",
+    )
+    parser.add_argument(
+        "--loss", type=float, default=0.05, help="random packet loss on the radio (default 0.05)"
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=5.0,
+        metavar="X",
+        help="simulated time runs X times faster than the wall clock (default 5)",
+    )
+    parser.add_argument(
+        "--out",
+        default="demo-out",
+        metavar="DIR",
+        help="summary.json, plots, logs (default demo-out)",
+    )
+    parser.add_argument(
+        "--summary-out",
+        default=None,
+        metavar="FILE",
+        help="where the summary (JSON) goes (default DIR/summary.json)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print the summary as JSON instead of the text lines"
+    )
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--consoles", type=int, default=1, help="recording consoles (JSON lines in DIR)")
-    parser.add_argument("--no-table", action="store_true", help="no live console table on this terminal")
-    parser.add_argument("--zenoh-port", type=int, default=7447, help="embedded router port (default 7447)")
-    parser.add_argument("--web-port", type=int, default=8080,
-                        help="the web console on 127.0.0.1 (default 8080, a free one if taken; 0: none)")
+    parser.add_argument(
+        "--consoles", type=int, default=1, help="recording consoles (JSON lines in DIR)"
+    )
+    parser.add_argument(
+        "--no-table", action="store_true", help="no live console table on this terminal"
+    )
+    parser.add_argument(
+        "--zenoh-port", type=int, default=7447, help="embedded router port (default 7447)"
+    )
+    parser.add_argument(
+        "--web-port",
+        type=int,
+        default=8080,
+        help="the web console on 127.0.0.1 (default 8080, a free one if taken; 0: none)",
+    )
 
 
 class _Lines:
@@ -66,9 +109,14 @@ class _Lines:
         if not p.boats or p.simulated_s < self._next_s:
             return
         self._next_s = (p.simulated_s // PROGRESS_EVERY_S + 1) * PROGRESS_EVERY_S
-        boats = ", ".join(f"boat {b.sysid} {'done' if b.finished else f'{b.fraction:.0%}'}" for b in p.boats)
+        boats = ", ".join(
+            f"boat {b.sysid} {'done' if b.finished else f'{b.fraction:.0%}'}" for b in p.boats
+        )
         survey = "" if p.survey_coverage is None else f"; survey {p.survey_coverage:.0%} covered"
-        print(f"oceano demo: {p.simulated_s:4.0f} of at most {p.duration_s:g} simulated s; {boats}{survey}", flush=True)
+        print(
+            f"oceano demo: {p.simulated_s:4.0f} of at most {p.duration_s:g} simulated s; {boats}{survey}",
+            flush=True,
+        )
 
 
 class _Bars:
@@ -81,8 +129,12 @@ class _Bars:
         from rich.text import Text
 
         self._group, self._text = Group, Text
-        self.bars = Progress(TextColumn("{task.description:>14}"), BarColumn(), TaskProgressColumn(),
-                             TextColumn("{task.fields[note]}"))
+        self.bars = Progress(
+            TextColumn("{task.description:>14}"),
+            BarColumn(),
+            TaskProgressColumn(),
+            TextColumn("{task.fields[note]}"),
+        )
         self.live = Live(self.bars, refresh_per_second=4, transient=False)
         self.tasks: dict[object, int] = {}
 
@@ -103,15 +155,23 @@ class _Bars:
 
     def update(self, p) -> None:
         t = self._task("time", "simulated s", p.duration_s)
-        self.bars.update(t, completed=min(p.simulated_s, p.duration_s),
-                         note=f"{p.simulated_s:.0f} of at most {p.duration_s:g} s")
+        self.bars.update(
+            t,
+            completed=min(p.simulated_s, p.duration_s),
+            note=f"{p.simulated_s:.0f} of at most {p.duration_s:g} s",
+        )
         for sysid in range(1, p.n_boats + 1):  # in order, whichever is heard first
             self._task(sysid, f"boat {sysid}", 1.0)
         for b in p.boats:
-            self.bars.update(self._task(b.sysid, f"boat {b.sysid}", 1.0), completed=b.fraction,
-                             note="done" if b.finished else "")
+            self.bars.update(
+                self._task(b.sysid, f"boat {b.sysid}", 1.0),
+                completed=b.fraction,
+                note="done" if b.finished else "",
+            )
         if p.survey_coverage is not None:
-            self.bars.update(self._task("survey", "survey covered", 1.0), completed=p.survey_coverage)
+            self.bars.update(
+                self._task("survey", "survey covered", 1.0), completed=p.survey_coverage
+            )
         if p.table:
             self.live.update(self._group(self._text(p.table), self.bars))
 
@@ -121,38 +181,58 @@ def describe(summary: dict) -> list[str]:
     lines = []
     task = "route" if "survey" in summary else "mission"
     for sysid, b in summary["boats"].items():
-        words = [f"{task} done" if b.get("finished") else
-                 f"{task} not done ({(b.get('mission_progress') or 0):.0%})"]
+        words = [
+            f"{task} done"
+            if b.get("finished")
+            else f"{task} not done ({(b.get('mission_progress') or 0):.0%})"
+        ]
         if b.get("paths", 1) > 1:  # a survey boat's route is replanned when lines move
             words[0] += f", {b['paths']} routes"
         if "cross_track_rms_m" in b:
             words.append(f"cross-track RMS {b['cross_track_rms_m']:.2f} m")
         if "fused_rmse_m" in b:
-            words.append(f"position error (RMS) fused {b['fused_rmse_m']:.2f} m"
-                         + (f", raw GNSS {b['gnss_rmse_m']:.2f} m" if "gnss_rmse_m" in b else ""))
+            words.append(
+                f"position error (RMS) fused {b['fused_rmse_m']:.2f} m"
+                + (f", raw GNSS {b['gnss_rmse_m']:.2f} m" if "gnss_rmse_m" in b else "")
+            )
         if "frames_out" in b.get("boat", {}):
             words.append(f"{b['boat']['frames_out']} frames sent")
         lines.append(f"boat {sysid} ({b.get('kind')}): " + ", ".join(words))
     for name in ("link", "link_std"):
         link = summary.get(name)
         if link and "throughput_bytes_per_s" in link:
-            lines.append(f"{'radio' if name == 'link' else 'standard boats radio'}: "
-                         f"{link['throughput_bytes_per_s']:.0f} of {link['capacity_bytes_per_s']:.0f} B/s "
-                         f"({link['baud']} baud), {link.get('utilisation', 0):.0%} busy; frames "
-                         f"{link['delivered']} delivered, {link['dropped_random']} lost at random, "
-                         f"{link['collisions']} collided")
+            lines.append(
+                f"{'radio' if name == 'link' else 'standard boats radio'}: "
+                f"{link['throughput_bytes_per_s']:.0f} of {link['capacity_bytes_per_s']:.0f} B/s "
+                f"({link['baud']} baud), {link.get('utilisation', 0):.0%} busy; frames "
+                f"{link['delivered']} delivered, {link['dropped_random']} lost at random, "
+                f"{link['collisions']} collided"
+            )
     published = summary.get("published_states", {})
     if summary.get("consoles") and published:
-        shares = [min((counts.get(f"oceano/demo/vessel/{s}/state", 0) / n) for s, n in published.items() if n)
-                  for counts in summary["consoles"].values()]
-        lines.append(f"consoles: {len(shares)} recording, each received at least "
-                     f"{min(shares, default=0):.0%} of the states the GCS published")
-    ended = {"finished": "the survey is complete" if "survey" in summary else "every boat finished",
-             "time": "time ran out", "interrupted": "interrupted",
-             "terminated": "stopped by SIGTERM"}.get(summary.get("ended"), summary.get("ended"))
+        shares = [
+            min(
+                (counts.get(f"oceano/demo/vessel/{s}/state", 0) / n)
+                for s, n in published.items()
+                if n
+            )
+            for counts in summary["consoles"].values()
+        ]
+        lines.append(
+            f"consoles: {len(shares)} recording, each received at least "
+            f"{min(shares, default=0):.0%} of the states the GCS published"
+        )
+    ended = {
+        "finished": "the survey is complete" if "survey" in summary else "every boat finished",
+        "time": "time ran out",
+        "interrupted": "interrupted",
+        "terminated": "stopped by SIGTERM",
+    }.get(summary.get("ended"), summary.get("ended"))
     speed = summary["config"]["speed"]
-    lines.append(f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} wall s "
-                 f"(x{speed:g}): {ended}")
+    lines.append(
+        f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} wall s "
+        f"(x{speed:g}): {ended}"
+    )
     return lines
 
 
@@ -169,20 +249,38 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.boats is None:
         args.boats = 4 if args.survey else 3
-    if args.duration is None:  # the survey's plan takes 4 boats 15 min; 3 go on after one drops out halfway
+    if (
+        args.duration is None
+    ):  # the survey's plan takes 4 boats 15 min; 3 go on after one drops out halfway
         args.duration = SURVEY_DURATION_S if args.survey else MISSION_DURATION_S
     if args.survey and (args.boats < 2 or args.standard_boats):
-        print("oceano demo: --survey needs --boats >= 2 (one drops out) and no --standard-boats", file=sys.stderr)
+        print(
+            "oceano demo: --survey needs --boats >= 2 (one drops out) and no --standard-boats",
+            file=sys.stderr,
+        )
         return 2
     if args.boats < 1 or args.speed <= 0 or not 0 <= args.loss < 1 or not args.duration > 0:
-        print("oceano demo: --boats >= 1, --speed > 0, --duration > 0 and --loss in [0, 1) please", file=sys.stderr)
+        print(
+            "oceano demo: --boats >= 1, --speed > 0, --duration > 0 and --loss in [0, 1) please",
+            file=sys.stderr,
+        )
         return 2
     tty = sys.stdout.isatty()
-    cfg = DemoConfig(boats=args.boats, survey=args.survey, loss=args.loss, speed=args.speed, duration_s=args.duration,
-                     out=Path(args.out), summary_out=Path(args.summary_out) if args.summary_out else None,
-                     seed=args.seed, standard_boats=args.standard_boats, consoles=args.consoles,
-                     table_console=not args.no_table and tty, zenoh_port=args.zenoh_port,
-                     web_port=args.web_port or None)
+    cfg = DemoConfig(
+        boats=args.boats,
+        survey=args.survey,
+        loss=args.loss,
+        speed=args.speed,
+        duration_s=args.duration,
+        out=Path(args.out),
+        summary_out=Path(args.summary_out) if args.summary_out else None,
+        seed=args.seed,
+        standard_boats=args.standard_boats,
+        consoles=args.consoles,
+        table_console=not args.no_table and tty,
+        zenoh_port=args.zenoh_port,
+        web_port=args.web_port or None,
+    )
     stop = StopRequest()
 
     def on_stop(signum, frame) -> None:
@@ -194,10 +292,16 @@ def run(args: argparse.Namespace) -> int:
     show = _Bars() if tty and not args.json else _Lines()
     try:
         with show:
-            what = "surveying the Limfjord area (one drops out halfway)" if cfg.survey else "on the Limfjord mission"
-            show.log(f"{cfg.boats + cfg.standard_boats} boats {what}, x{cfg.speed:g} the wall "
-                     f"clock, at most {cfg.duration_s:g} simulated s; output in {cfg.out}/ (Ctrl-C: stop and "
-                     "write the summary)")
+            what = (
+                "surveying the Limfjord area (one drops out halfway)"
+                if cfg.survey
+                else "on the Limfjord mission"
+            )
+            show.log(
+                f"{cfg.boats + cfg.standard_boats} boats {what}, x{cfg.speed:g} the wall "
+                f"clock, at most {cfg.duration_s:g} simulated s; output in {cfg.out}/ (Ctrl-C: stop and "
+                "write the summary)"
+            )
             summary = run_demo(cfg, log=show.log, on_progress=show.update, stop=stop)
     except DemoError as exc:
         print(f"oceano demo: {exc}", file=sys.stderr)
@@ -216,7 +320,9 @@ def run(args: argparse.Namespace) -> int:
         print("\n".join(describe(summary)))
         print(f"wrote {', '.join(wrote)}")
     if summary.get("ended") in ("interrupted", "terminated"):
-        return 130 if summary["ended"] == "interrupted" else 143  # 128 + the signal, as a shell says
+        return (
+            130 if summary["ended"] == "interrupted" else 143
+        )  # 128 + the signal, as a shell says
     if "survey" in summary:  # the dropped boat never finishes: the survey is the task
         return 0 if (summary["survey"] or {}).get("complete") else 1
     return 0 if all(b.get("finished") for b in summary["boats"].values()) else 1

@@ -15,10 +15,15 @@ HELP = "install the oceano dialect into pymavlink (mavlogdump.py --dialect ocean
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("action", choices=("install",), help="install (with --uninstall: remove)")
-    parser.add_argument("--uninstall", action="store_true", help="remove what an install wrote (and nothing else)")
-    parser.add_argument("--target", metavar="DIR",
-                        help="a pymavlink dialects folder (with v10 and v20 in it); default: the installed "
-                             "pymavlink's")
+    parser.add_argument(
+        "--uninstall", action="store_true", help="remove what an install wrote (and nothing else)"
+    )
+    parser.add_argument(
+        "--target",
+        metavar="DIR",
+        help="a pymavlink dialects folder (with v10 and v20 in it); default: the installed "
+        "pymavlink's",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,5 +41,7 @@ def run(args: argparse.Namespace) -> int:
     if args.uninstall:
         print("nothing was installed there" if not changes else "uninstalled")
         return 1 if any(c.action == "left" for c in changes) else 0
-    print("installed: MAVLINK20=1 mavlogdump.py --dialect oceano FILE.tlog now decodes the oceano messages")
+    print(
+        "installed: MAVLINK20=1 mavlogdump.py --dialect oceano FILE.tlog now decodes the oceano messages"
+    )
     return 0

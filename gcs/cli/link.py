@@ -18,29 +18,68 @@ HELP = "relay MAVLink UDP between boats and GCS through an emulated 9.6 kbps hal
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--boats-side", required=True, metavar="URL",
-                        help="endpoint the boats talk to, e.g. udpin:0.0.0.0:14560")
-    parser.add_argument("--gcs-side", required=True, metavar="URL",
-                        help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550")
+    parser.add_argument(
+        "--boats-side",
+        required=True,
+        metavar="URL",
+        help="endpoint the boats talk to, e.g. udpin:0.0.0.0:14560",
+    )
+    parser.add_argument(
+        "--gcs-side",
+        required=True,
+        metavar="URL",
+        help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550",
+    )
     parser.add_argument("--baud", type=float, default=9600.0, help="radio baud rate (default 9600)")
-    parser.add_argument("--speed", type=float, default=1.0, metavar="X",
-                        help="emulate the radio's airtime and latency X times faster, to match "
-                             "`oceano sim --speed X` and `oceano gcs --time-scale X` (default 1); "
-                             "the statistics stay in simulated seconds")
-    parser.add_argument("--loss", type=float, default=0.0, metavar="P",
-                        help="independent frame-loss probability (default 0)")
-    parser.add_argument("--burst", default=None, metavar="PGB,PBG[,LOSS_BAD[,LOSS_GOOD]]",
-                        help="Gilbert-Elliott burst loss: per-frame good->bad and bad->good "
-                             "probabilities, loss in the bad (default 1) and good (default 0) state")
-    parser.add_argument("--ber", type=float, default=0.0, metavar="X", help="bit error rate (default 0)")
-    parser.add_argument("--latency", type=float, default=0.0, metavar="S",
-                        help="delay after the last byte (s, default 0)")
-    parser.add_argument("--csma", action="store_true",
-                        help="listen before talk: queue until the channel is free instead of colliding")
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="emulate the radio's airtime and latency X times faster, to match "
+        "`oceano sim --speed X` and `oceano gcs --time-scale X` (default 1); "
+        "the statistics stay in simulated seconds",
+    )
+    parser.add_argument(
+        "--loss",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="independent frame-loss probability (default 0)",
+    )
+    parser.add_argument(
+        "--burst",
+        default=None,
+        metavar="PGB,PBG[,LOSS_BAD[,LOSS_GOOD]]",
+        help="Gilbert-Elliott burst loss: per-frame good->bad and bad->good "
+        "probabilities, loss in the bad (default 1) and good (default 0) state",
+    )
+    parser.add_argument(
+        "--ber", type=float, default=0.0, metavar="X", help="bit error rate (default 0)"
+    )
+    parser.add_argument(
+        "--latency",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="delay after the last byte (s, default 0)",
+    )
+    parser.add_argument(
+        "--csma",
+        action="store_true",
+        help="listen before talk: queue until the channel is free instead of colliding",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="stop after S seconds (default: run until interrupted)")
-    parser.add_argument("--stats-json", default=None, metavar="FILE", help="write statistics as JSON")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds (default: run until interrupted)",
+    )
+    parser.add_argument(
+        "--stats-json", default=None, metavar="FILE", help="write statistics as JSON"
+    )
 
 
 def _burst(text: str | None):
@@ -63,16 +102,22 @@ def run(args: argparse.Namespace) -> int:
     import sys
     import time
 
+    from gcs.sitl.relay import serve
     from simulator.errors import SimulatorError
     from simulator.radio import RadioParams
-    from gcs.sitl.relay import serve
     from simulator.radio_relay import stats_report
 
     try:
         if not (args.speed > 0 and math.isfinite(args.speed)):
             raise ValueError(f"--speed {args.speed!r}: must be a finite number > 0")
-        params = RadioParams(baud=args.baud * args.speed, loss_p=args.loss, burst=_burst(args.burst),
-                             ber=args.ber, latency_s=args.latency / args.speed, csma=args.csma)
+        params = RadioParams(
+            baud=args.baud * args.speed,
+            loss_p=args.loss,
+            burst=_burst(args.burst),
+            ber=args.ber,
+            latency_s=args.latency / args.speed,
+            csma=args.csma,
+        )
     except (SimulatorError, ValueError) as exc:
         print(f"oceano link: {exc}", file=sys.stderr)
         return 2
@@ -89,12 +134,18 @@ def run(args: argparse.Namespace) -> int:
             loop.call_later(args.duration, stop.set)
 
         def ready(addrs):
-            print(f"oceano link: boats side {addrs['boats'][0]}:{addrs['boats'][1]}, "
-                  f"gcs side {addrs['gcs'][0]}:{addrs['gcs'][1]}, {params.bytes_per_s:.0f} bytes/s, "
-                  f"{'csma' if params.csma else 'collide'}", file=sys.stderr, flush=True)
+            print(
+                f"oceano link: boats side {addrs['boats'][0]}:{addrs['boats'][1]}, "
+                f"gcs side {addrs['gcs'][0]}:{addrs['gcs'][1]}, {params.bytes_per_s:.0f} bytes/s, "
+                f"{'csma' if params.csma else 'collide'}",
+                file=sys.stderr,
+                flush=True,
+            )
 
         t0 = time.monotonic()
-        core = await serve(args.boats_side, args.gcs_side, params, seed=args.seed, stop=stop, on_ready=ready)
+        core = await serve(
+            args.boats_side, args.gcs_side, params, seed=args.seed, stop=stop, on_ready=ready
+        )
         return core, time.monotonic() - t0
 
     try:

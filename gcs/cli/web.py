@@ -24,30 +24,80 @@ HELP = "serve a live map console of a fleet to browsers (WebSocket; offline, no 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_client_arguments(parser)
-    parser.add_argument("--listen", default="127.0.0.1:8080", metavar="HOST:PORT",
-                        help="where browsers connect (default 127.0.0.1:8080; port 0: a free one)")
-    parser.add_argument("--mission", default=None, metavar="FILE",
-                        help="mission file (TOML/GeoJSON) or bundled name (limfjord) for the base map")
-    parser.add_argument("--replay", default=None, metavar="FILE",
-                        help="play a GCS's recorded states.jsonl (or its .tlog, fused again) instead of connecting")
-    parser.add_argument("--replay-speed", type=float, default=1.0, metavar="X",
-                        help="replay X times faster than recorded (default 1)")
-    parser.add_argument("--replay-loop", action="store_true", help="start the replay again at its end")
-    parser.add_argument("--max-rate", type=float, default=20.0, metavar="HZ",
-                        help="most updates a second to one browser; between them the latest value wins (default 20)")
-    parser.add_argument("--wait", type=float, default=5.0, metavar="S",
-                        help="how long to wait for the router at start and for query replies (default 5)")
-    parser.add_argument("--command-timeout", type=float, default=5.0, metavar="S",
-                        help="how long a command waits for the GCS's reply (default 5)")
-    parser.add_argument("--allow-host", action="append", default=[], metavar="NAME[:PORT]",
-                        help="a name browsers may use for this server besides the --listen address "
-                             "(repeatable; no port: the listen port)")
-    parser.add_argument("--token-file", default=None, metavar="FILE",
-                        help="the login token (mode 0600; default: a random one, printed in the URL)")
-    parser.add_argument("--accounts", default=None, metavar="FILE",
-                        help="browser logins, user:password (operator) or user:reader:password lines (mode 0600)")
-    parser.add_argument("--anonymous-read", action="store_true",
-                        help="browsers without a login may watch the fleet (never command)")
+    parser.add_argument(
+        "--listen",
+        default="127.0.0.1:8080",
+        metavar="HOST:PORT",
+        help="where browsers connect (default 127.0.0.1:8080; port 0: a free one)",
+    )
+    parser.add_argument(
+        "--mission",
+        default=None,
+        metavar="FILE",
+        help="mission file (TOML/GeoJSON) or bundled name (limfjord) for the base map",
+    )
+    parser.add_argument(
+        "--replay",
+        default=None,
+        metavar="FILE",
+        help="play a GCS's recorded states.jsonl (or its .tlog, fused again) instead of connecting",
+    )
+    parser.add_argument(
+        "--replay-speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="replay X times faster than recorded (default 1)",
+    )
+    parser.add_argument(
+        "--replay-loop", action="store_true", help="start the replay again at its end"
+    )
+    parser.add_argument(
+        "--max-rate",
+        type=float,
+        default=20.0,
+        metavar="HZ",
+        help="most updates a second to one browser; between them the latest value wins (default 20)",
+    )
+    parser.add_argument(
+        "--wait",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="how long to wait for the router at start and for query replies (default 5)",
+    )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="how long a command waits for the GCS's reply (default 5)",
+    )
+    parser.add_argument(
+        "--allow-host",
+        action="append",
+        default=[],
+        metavar="NAME[:PORT]",
+        help="a name browsers may use for this server besides the --listen address "
+        "(repeatable; no port: the listen port)",
+    )
+    parser.add_argument(
+        "--token-file",
+        default=None,
+        metavar="FILE",
+        help="the login token (mode 0600; default: a random one, printed in the URL)",
+    )
+    parser.add_argument(
+        "--accounts",
+        default=None,
+        metavar="FILE",
+        help="browser logins, user:password (operator) or user:reader:password lines (mode 0600)",
+    )
+    parser.add_argument(
+        "--anonymous-read",
+        action="store_true",
+        help="browsers without a login may watch the fleet (never command)",
+    )
 
 
 def _listen(text: str) -> tuple[str, int]:
@@ -85,27 +135,46 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano web: {exc}", file=sys.stderr)
         return 2
     if host not in ("127.0.0.1", "::1", "localhost"):
-        print(f"oceano web: listening on {host}: logins and the token cross the network in plain HTTP; "
-              f"put TLS in front (browsers must name an --allow-host)", file=sys.stderr)
-    opts = WebOptions(fleet=args.fleet, host=host, port=port, bus=bus,
-                      replay=Path(args.replay) if args.replay else None, replay_speed=args.replay_speed,
-                      replay_loop=args.replay_loop, basemap=basemap, max_rate_hz=args.max_rate,
-                      query_timeout_s=max(0.1, args.wait), command_timeout_s=args.command_timeout,
-                      token=token, accounts=accounts, allow_hosts=tuple(args.allow_host),
-                      anonymous_read=args.anonymous_read)
+        print(
+            f"oceano web: listening on {host}: logins and the token cross the network in plain HTTP; "
+            f"put TLS in front (browsers must name an --allow-host)",
+            file=sys.stderr,
+        )
+    opts = WebOptions(
+        fleet=args.fleet,
+        host=host,
+        port=port,
+        bus=bus,
+        replay=Path(args.replay) if args.replay else None,
+        replay_speed=args.replay_speed,
+        replay_loop=args.replay_loop,
+        basemap=basemap,
+        max_rate_hz=args.max_rate,
+        query_timeout_s=max(0.1, args.wait),
+        command_timeout_s=args.command_timeout,
+        token=token,
+        accounts=accounts,
+        allow_hosts=tuple(args.allow_host),
+        anonymous_read=args.anonymous_read,
+    )
 
     async def main() -> dict:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
-        return await serve(opts, lambda url: print(f"oceano web: fleet {args.fleet!r} at {url}", flush=True), stop)
+        return await serve(
+            opts, lambda url: print(f"oceano web: fleet {args.fleet!r} at {url}", flush=True), stop
+        )
 
     try:
         stats = asyncio.run(main())
     except (BusError, GcsError, OSError) as exc:
         print(f"oceano web: {exc}", file=sys.stderr)
         return 1
-    print(f"oceano web: stopped; {stats.get('connections', 0)} browser connection(s), "
-          f"{stats.get('frames', 0)} frames sent", file=sys.stderr)
+    print(
+        f"oceano web: stopped; {stats.get('connections', 0)} browser connection(s), "
+        f"{stats.get('frames', 0)} frames sent",
+        file=sys.stderr,
+    )
     return 0

@@ -11,13 +11,35 @@ simulator harness and the tests use.
 from .channel import REPLAN_MIN_INTERVAL_S, Channel
 from .commands import CommandError
 from .core import GcsCore
-from .replan import LOST_CYCLES
-from .transmit import MIN_FRAME_BYTES
 from .mission import MissionSettings, MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
-from .payloads import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE, Payloads
 from .paths import MAX_POSITION_M
+from .payloads import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE, Payloads
+from .replan import LOST_CYCLES
+from .transmit import MIN_FRAME_BYTES
 
-__all__ = ["Action", "Alive", "Channel", "CommandError", "CoreConfig", "Drive", "Forget", "GcsCore", "LOST_CYCLES",
-           "MAX_POSITION_M", "MIN_FRAME_BYTES", "MissionSettings", "MissionUplink", "Notice", "Payloads", "Publish",
-           "REPLAN_MIN_INTERVAL_S", "SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_STATE", "Send", "Vessel", "mission_type"]
+__all__ = [
+    "LOST_CYCLES",
+    "MAX_POSITION_M",
+    "MIN_FRAME_BYTES",
+    "REPLAN_MIN_INTERVAL_S",
+    "SCHEMA_LINK",
+    "SCHEMA_PATH",
+    "SCHEMA_STATE",
+    "Action",
+    "Alive",
+    "Channel",
+    "CommandError",
+    "CoreConfig",
+    "Drive",
+    "Forget",
+    "GcsCore",
+    "MissionSettings",
+    "MissionUplink",
+    "Notice",
+    "Payloads",
+    "Publish",
+    "Send",
+    "Vessel",
+    "mission_type",
+]

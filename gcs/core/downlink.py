@@ -17,8 +17,8 @@ from dataclasses import replace
 
 import numpy as np
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 
 from ..errors import ConfigError
 from .model import Vessel
@@ -62,16 +62,23 @@ class SampleAges:
     def percentile(self, q: float) -> float | None:
         if not self._next:
             return None
-        held = np.frombuffer(self._lags, dtype=float)[:len(self)]
+        held = np.frombuffer(self._lags, dtype=float)[: len(self)]
         return round(float(np.percentile(held, q)) - self._min + self.floor_s, 3)
 
 
 def plan_summary(plan) -> dict:
     """A channel plan as the GCS summary shows it (a :class:`gcs.linkplan.ChannelPlan`)."""
-    return {"plan_id": plan.plan_id, "vessels": len(plan.slots), "rate_hz": plan.rate_hz, "cycle_s": plan.cycle_s,
-            "batch_len": plan.batch_len, "utilisation": round(plan.utilisation, 4),
-            "uplink_s": round(plan.gcs_slot_s, 3), "join_window_s": round(plan.join_len_s, 3),
-            "step_mult": list(plan.step_mult)}
+    return {
+        "plan_id": plan.plan_id,
+        "vessels": len(plan.slots),
+        "rate_hz": plan.rate_hz,
+        "cycle_s": plan.cycle_s,
+        "batch_len": plan.batch_len,
+        "utilisation": round(plan.utilisation, 4),
+        "uplink_s": round(plan.gcs_slot_s, 3),
+        "join_window_s": round(plan.join_len_s, 3),
+        "step_mult": list(plan.step_mult),
+    }
 
 
 def same_slot(acked: object, new: dm.LinkPlan) -> bool:

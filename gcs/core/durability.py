@@ -32,15 +32,24 @@ from .model import Action, CoreConfig, Notice, Publish, Vessel
 RESTORE_GRACE_CYCLES = PHASE_LISTEN_CYCLES + 3
 
 
-def snapshot(vessels: Iterable[Vessel], state_payload: Callable[[Vessel], dict]) -> list[VesselRecord]:
+def snapshot(
+    vessels: Iterable[Vessel], state_payload: Callable[[Vessel], dict]
+) -> list[VesselRecord]:
     """The durable records of ``vessels`` (``state_payload``: a vessel's ``oceano.state/1``)."""
     out = []
     for v in vessels:
         path = None
         if v.path is not None and v.path_payload is not None:
             path = v.path.to_record(v.path_payload)
-        out.append(VesselRecord(v.vid, v.kind, v.next_path_id, state_payload(v) if v.fused is not None else None,
-                                path))
+        out.append(
+            VesselRecord(
+                v.vid,
+                v.kind,
+                v.next_path_id,
+                state_payload(v) if v.fused is not None else None,
+                path,
+            )
+        )
     return out
 
 
@@ -56,9 +65,19 @@ def restore(v: Vessel, r: VesselRecord, config: CoreConfig) -> list[Action]:
         actions.append(Publish("path", r.vid, r.path.payload))
     if r.estimate is not None:
         actions.append(Publish("state", r.vid, r.estimate | {"restored": True}))
-    actions.append(Notice("info", f"{v.name}: restored"
-                                  + (f" path {r.path.path_id} at {r.path.current_index}/{len(r.path.points)}, "
-                                     f"{r.path.held_end} held" if r.path else ""), r.vid))
+    actions.append(
+        Notice(
+            "info",
+            f"{v.name}: restored"
+            + (
+                f" path {r.path.path_id} at {r.path.current_index}/{len(r.path.points)}, "
+                f"{r.path.held_end} held"
+                if r.path
+                else ""
+            ),
+            r.vid,
+        )
+    )
     return actions
 
 
@@ -68,22 +87,36 @@ def channel_record(ch: Channel, vessels: dict[int, Vessel], origin) -> ChannelRe
     if ch.plan is None:
         return None
     base = ch.network * STRIDE
-    acked = {s.sysid: v.plan_id_acked for s in ch.plan.slots
-             if (v := vessels.get(base + s.sysid)) is not None and isinstance(v.plan_id_acked, int)
-             and v.plan_id_acked >= 1}  # (None: it gave its slot up and beat for a new one)
-    held = tuple(sorted(s.sysid for s in ch.plan.slots
-                        if (v := vessels.get(base + s.sysid)) is not None and v.origin_held))
+    acked = {
+        s.sysid: v.plan_id_acked
+        for s in ch.plan.slots
+        if (v := vessels.get(base + s.sysid)) is not None
+        and isinstance(v.plan_id_acked, int)
+        and v.plan_id_acked >= 1
+    }  # (None: it gave its slot up and beat for a new one)
+    held = tuple(
+        sorted(
+            s.sysid
+            for s in ch.plan.slots
+            if (v := vessels.get(base + s.sysid)) is not None and v.origin_held
+        )
+    )
     return ChannelRecord(ch.network, ch.plan, acked, held, (origin.lat_deg, origin.lon_deg))
 
 
 def channel_records(core, networks: list[int]) -> list[ChannelRecord]:
     """The durable records of ``core``'s ``networks`` that have a plan."""
-    out = [channel_record(core.channels[n], core.vessels, core.config.origin) for n in networks if n in core.channels]
+    out = [
+        channel_record(core.channels[n], core.vessels, core.config.origin)
+        for n in networks
+        if n in core.channels
+    ]
     return [r for r in out if r is not None]
 
 
-def restore_channel(ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], registry: Registry,
-                    origin) -> list[Action]:
+def restore_channel(
+    ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], registry: Registry, origin
+) -> list[Action]:
     """Take ``ch``'s plan back from ``r``: the vessels of its slots keep them, unheard yet; those
     that held ``origin`` (the GCS's now) are not sent it again."""
     ch.restore(r.plan)
@@ -96,21 +129,40 @@ def restore_channel(ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], r
             continue
         if r.acked.get(slot.sysid) == r.plan.plan_id:
             v.plan_id_acked, v.plan_acked = r.plan.plan_id, r.plan.message_for(slot.sysid)
-        v.origin_held = slot.sysid in r.origin_held and r.origin is not None and all(
-            abs(a - b) < 1e-6 for a, b in zip(r.origin, (origin.lat_deg, origin.lon_deg)))
+        v.origin_held = (
+            slot.sysid in r.origin_held
+            and r.origin is not None
+            and all(abs(a - b) < 1e-6 for a, b in zip(r.origin, (origin.lat_deg, origin.lon_deg)))
+        )
         registry.restore(vid, v.kind, grace)
         ch.members.add(vid)
     where = f" on network {ch.network}" if ch.network else ""
-    return [Notice("info", f"link plan {r.plan.plan_id}{where} restored: {len(r.plan.slots)} vessels, "
-                           f"{r.plan.cycle_s:g} s cycle; listening for the boats' phase")]
+    return [
+        Notice(
+            "info",
+            f"link plan {r.plan.plan_id}{where} restored: {len(r.plan.slots)} vessels, "
+            f"{r.plan.cycle_s:g} s cycle; listening for the boats' phase",
+        )
+    ]
 
 
 def resumed(ch: Channel) -> Notice:
     """What the first cycle of a restored channel says: whether it took the boats' phase."""
     where = f" on network {ch.network}" if ch.network else ""
-    how = "at the boats' phase" if ch.phase_adopted else "at a phase of its own (no boat heard in its slot)"
+    how = (
+        "at the boats' phase"
+        if ch.phase_adopted
+        else "at a phase of its own (no boat heard in its slot)"
+    )
     return Notice("info", f"link plan {ch.plan_id}{where}: cycles resumed {how}")
 
 
-__all__ = ["RESTORE_GRACE_CYCLES", "channel_record", "channel_records", "restore", "restore_channel", "resumed",
-           "snapshot"]
+__all__ = [
+    "RESTORE_GRACE_CYCLES",
+    "channel_record",
+    "channel_records",
+    "restore",
+    "restore_channel",
+    "resumed",
+    "snapshot",
+]

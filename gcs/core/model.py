@@ -132,8 +132,15 @@ class CoreConfig:
     @property
     def missions(self) -> MissionSettings:
         """What a mission uplink is built with."""
-        return MissionSettings(self.origin, self.timing, self.window_points, self.lookahead_points,
-                               self.standard_window_items, self.standard_refill_items, self.standard_every)
+        return MissionSettings(
+            self.origin,
+            self.timing,
+            self.window_points,
+            self.lookahead_points,
+            self.standard_window_items,
+            self.standard_refill_items,
+            self.standard_every,
+        )
 
 
 @dataclass
@@ -175,7 +182,9 @@ class Vessel:
     bad_decode: int = 0
     last_boot_ms: int = -1
     signs: bool = False  # it signs its telemetry: its slot must hold the 13 signature bytes
-    authenticated: bool = False  # a frame of it passed the signature check: unsigned ones are refused
+    authenticated: bool = (
+        False  # a frame of it passed the signature check: unsigned ones are refused
+    )
 
     @property
     def sysid(self) -> int:

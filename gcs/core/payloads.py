@@ -44,21 +44,44 @@ class Payloads:
         rows = display_rows(np.array(states, dtype=float), self.geo).tolist()
         fleet = self.fleet
         out = []
-        for v, s, (t, x, y, vx, vy, speed, sx, sy, spos, hdg, yaw, shdg, la, lo) in zip(vessels, states, rows):
+        for v, s, (t, x, y, vx, vy, speed, sx, sy, spos, hdg, yaw, shdg, la, lo) in zip(
+            vessels, states, rows
+        ):
             payload = {
-                "schema": SCHEMA_STATE, "fleet": fleet, "vessel": v.vid, "network": v.network,
-                "sysid": v.sysid, "kind": v.kind, "t_s": t, "x_m": x, "y_m": y, "lat_deg": la, "lon_deg": lo,
-                "vx_mps": vx, "vy_mps": vy, "speed_mps": speed, "heading_rad": hdg, "yaw_rate_radps": yaw,
-                "sigma_x_m": sx, "sigma_y_m": sy, "sigma_pos_m": spos, "sigma_heading_rad": shdg,
-                "masked": s.masked, "mode": mode_name(v.mode),
+                "schema": SCHEMA_STATE,
+                "fleet": fleet,
+                "vessel": v.vid,
+                "network": v.network,
+                "sysid": v.sysid,
+                "kind": v.kind,
+                "t_s": t,
+                "x_m": x,
+                "y_m": y,
+                "lat_deg": la,
+                "lon_deg": lo,
+                "vx_mps": vx,
+                "vy_mps": vy,
+                "speed_mps": speed,
+                "heading_rad": hdg,
+                "yaw_rate_radps": yaw,
+                "sigma_x_m": sx,
+                "sigma_y_m": sy,
+                "sigma_pos_m": spos,
+                "sigma_heading_rad": shdg,
+                "masked": s.masked,
+                "mode": mode_name(v.mode),
                 "armed": v.armed,
             }
             if v.path is not None:
                 path = v.path
-                payload["mission"] = {"path_id": path.path_id, "current_index": path.current_index,
-                                      "total": path.total, "held_end": path.held_end,
-                                      "progress": round(path.current_index / max(1, path.total - 1), 4),
-                                      "finished": path.finished}
+                payload["mission"] = {
+                    "path_id": path.path_id,
+                    "current_index": path.current_index,
+                    "total": path.total,
+                    "held_end": path.held_end,
+                    "progress": round(path.current_index / max(1, path.total - 1), 4),
+                    "finished": path.finished,
+                }
             out.append(payload)
         return out
 
@@ -66,28 +89,57 @@ class Payloads:
         """The ``oceano.path/1`` payload of a planned path (:class:`planner.Path`) of ``points`` sub-waypoints."""
         lat, lon = self.geodetic_arrays(path.x_m, path.y_m)
         return {
-            "schema": SCHEMA_PATH, "fleet": self.fleet, "vessel": v.vid, "network": v.network,
-            "sysid": v.sysid, "path_id": path_id,
-            "spacing_m": path.spacing_m, "length_m": round(float(path.length_m), 2), "points": points,
-            "x_m": np.round(path.x_m, 2).tolist(), "y_m": np.round(path.y_m, 2).tolist(),
-            "lat_deg": np.round(lat, 7).tolist(), "lon_deg": np.round(lon, 7).tolist(),
-            "speed_mps": np.round(path.speed_mps, 2).tolist(), "notes": list(path.notes),
+            "schema": SCHEMA_PATH,
+            "fleet": self.fleet,
+            "vessel": v.vid,
+            "network": v.network,
+            "sysid": v.sysid,
+            "path_id": path_id,
+            "spacing_m": path.spacing_m,
+            "length_m": round(float(path.length_m), 2),
+            "points": points,
+            "x_m": np.round(path.x_m, 2).tolist(),
+            "y_m": np.round(path.y_m, 2).tolist(),
+            "lat_deg": np.round(lat, 7).tolist(),
+            "lon_deg": np.round(lon, 7).tolist(),
+            "speed_mps": np.round(path.speed_mps, 2).tolist(),
+            "notes": list(path.notes),
         }
 
-    def link(self, v: Vessel, rec: VesselRecord, plan: ChannelPlan | None, counts: dict, now_s: float) -> dict:
+    def link(
+        self, v: Vessel, rec: VesselRecord, plan: ChannelPlan | None, counts: dict, now_s: float
+    ) -> dict:
         """The ``oceano.link/1`` payload: the vessel's frames and loss, its slot, its uplink."""
         slot = plan.slot_of(v.sysid) if plan else None
         out = {
-            "schema": SCHEMA_LINK, "fleet": self.fleet, "vessel": v.vid, "network": v.network,
-            "sysid": v.sysid, "kind": v.kind,
-            "frames": rec.frames, "frames_missing": rec.seq_lost, "loss": round(rec.loss, 4),
-            "last_seen_s": round(now_s - rec.last_seen_s, 3), "lost": rec.lost, "duplicate_id": rec.duplicate,
-            "samples": v.samples, "decode_errors": v.bad_decode,
-            "masked": {k: counts[k] for k in ("lost", "invalid", "nonfinite", "no_heading", "gate") if k in counts},
+            "schema": SCHEMA_LINK,
+            "fleet": self.fleet,
+            "vessel": v.vid,
+            "network": v.network,
+            "sysid": v.sysid,
+            "kind": v.kind,
+            "frames": rec.frames,
+            "frames_missing": rec.seq_lost,
+            "loss": round(rec.loss, 4),
+            "last_seen_s": round(now_s - rec.last_seen_s, 3),
+            "lost": rec.lost,
+            "duplicate_id": rec.duplicate,
+            "samples": v.samples,
+            "decode_errors": v.bad_decode,
+            "masked": {
+                k: counts[k]
+                for k in ("lost", "invalid", "nonfinite", "no_heading", "gate")
+                if k in counts
+            },
             "late_samples": counts.get("late", 0),
-            "slot": None if slot is None else {"start_s": slot.start_s, "len_s": slot.len_s,
-                                               "cycle_s": plan.cycle_s,
-                                               "airtime_share": round(slot.len_s / plan.cycle_s, 4)},
+            "slot": None
+            if slot is None
+            else {
+                "start_s": slot.start_s,
+                "len_s": slot.len_s,
+                "cycle_s": plan.cycle_s,
+                "airtime_share": round(slot.len_s / plan.cycle_s, 4),
+            },
             "plan_acked": v.plan_id_acked == (plan.plan_id if plan else -2),
         }
         if v.path is not None:
@@ -97,26 +149,33 @@ class Payloads:
     @staticmethod
     def status(v: Vessel, rec: VesselRecord | None, now_s: float) -> dict:
         """A vessel's entry in the ``status`` command's reply."""
-        out = {"vessel": v.vid, "network": v.network, "sysid": v.sysid, "kind": v.kind,
-               "mode": mode_name(v.mode),
-               "armed": v.armed, "lost": rec.lost if rec else True, "samples": v.samples,
-               "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2),
-               "join_s": v.join_s, "sample_age_p99_s": v.ages.percentile(99) if v.ages is not None else None}
+        out = {
+            "vessel": v.vid,
+            "network": v.network,
+            "sysid": v.sysid,
+            "kind": v.kind,
+            "mode": mode_name(v.mode),
+            "armed": v.armed,
+            "lost": rec.lost if rec else True,
+            "samples": v.samples,
+            "last_seen_s": None if rec is None else round(now_s - rec.last_seen_s, 2),
+            "join_s": v.join_s,
+            "sample_age_p99_s": v.ages.percentile(99) if v.ages is not None else None,
+        }
         m = v.path
         if m is not None:
-            out["path"] = {"path_id": m.path_id, "current_index": m.current_index, "total": m.total,
-                           "held_end": m.held_end, "finished": m.finished, "lowest_index_sent": m.lowest_index_sent}
+            out["path"] = {
+                "path_id": m.path_id,
+                "current_index": m.current_index,
+                "total": m.total,
+                "held_end": m.held_end,
+                "finished": m.finished,
+                "lowest_index_sent": m.lowest_index_sent,
+            }
             out["uplink"] = m.counters() | m.details()
         return out
 
     # ------------------------------------------------------------------ the globe
-    def geodetic(self, x_m: float, y_m: float) -> tuple[float, float]:
-        """WGS-84 (degrees, to 1e-8) of a local ENU point, as state payloads place it."""
-        state = np.zeros((1, 14))
-        state[0, 2:4] = x_m, y_m  # FusedState's x_m, y_m
-        lat, lon = display_rows(state, self.geo)[0, -2:].tolist()
-        return lat, lon
-
     def geodetic_arrays(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """WGS-84 (degrees) of local ENU points, by the full conversion (paths)."""
         from planner import to_geodetic
@@ -135,8 +194,16 @@ class Payloads:
         4 km (a full conversion costs 0.1 ms).
         """
         lat0 = math.radians(self.origin.lat_deg)
-        return np.array([self.origin.lat_deg, self.origin.lon_deg, self._deg_per_m[1],
-                         self._deg_per_m[0], math.tan(lat0) / (2 * 6_371_000.0), math.cos(lat0)])
+        return np.array(
+            [
+                self.origin.lat_deg,
+                self.origin.lon_deg,
+                self._deg_per_m[1],
+                self._deg_per_m[0],
+                math.tan(lat0) / (2 * 6_371_000.0),
+                math.cos(lat0),
+            ]
+        )
 
     @functools.cached_property
     def _deg_per_m(self) -> tuple[float, float]:
@@ -148,4 +215,4 @@ class Payloads:
         return float(lon_e) - o.lon_deg, float(lat_n) - o.lat_deg
 
 
-__all__ = ["Payloads", "SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_STATE"]
+__all__ = ["SCHEMA_LINK", "SCHEMA_PATH", "SCHEMA_STATE", "Payloads"]

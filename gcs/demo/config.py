@@ -19,12 +19,16 @@ class DemoConfig:
     table_console: bool = False  # a live table on this terminal
     late_console: bool = True  # one more console started late, asked once (latest state at once)
     zenoh_port: int = 7447
-    web_port: int | None = None  # oceano web on this port (a free one if taken); None: none (the CLI: 8080)
+    web_port: int | None = (
+        None  # oceano web on this port (a free one if taken); None: none (the CLI: 8080)
+    )
     mavlink_out: bool = True
     mavlink_out_port: int | None = None  # where MAVLink out goes (udpout); None: a free port
     spacing_m: float = 2.0
     offsets_m: tuple[tuple[float, float], ...] = field(default=())
-    standard_boats: int = 0  # stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK
+    standard_boats: int = (
+        0  # stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK
+    )
     survey: bool = False  # the Limfjord survey area shared by the boats, the last one dropped (gcs.demo.survey)
 
     @property

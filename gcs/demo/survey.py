@@ -27,9 +27,20 @@ REALLOCATE_AFTER_S = 30.0
 def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
     """The GCS config's survey part: its top-level keys (a state DB) and its ``[survey]`` table."""
     vessels = ", ".join(str(v) for v in range(1, cfg.boats + 1))
-    return (['state_db = "gcs.db"'],
-            ["[survey]", 'area = "limfjord"', f"vessels = [{vessels}]", f'id = "{SURVEY_ID}"', "swath_m = 40.0",
-             "overlap = 0.1", 'policy = "auto"', f"reallocate_after_s = {REALLOCATE_AFTER_S}", ""])
+    return (
+        ['state_db = "gcs.db"'],
+        [
+            "[survey]",
+            'area = "limfjord"',
+            f"vessels = [{vessels}]",
+            f'id = "{SURVEY_ID}"',
+            "swath_m = 40.0",
+            "overlap = 0.1",
+            'policy = "auto"',
+            f"reallocate_after_s = {REALLOCATE_AFTER_S}",
+            "",
+        ],
+    )
 
 
 def read_book(out: Path):
@@ -88,8 +99,10 @@ def write_report(cfg: DemoConfig, log) -> dict | None:
     except Exception as exc:  # a plot is a convenience
         log(f"survey plot failed: {exc}")
     c = fig["counts"]
-    log(f"survey: {fig['coverage_pct']:.2f} % covered, {c['done']} of {len(book.lines)} lines done, "
-        f"{fig['holidays']} holidays, {fig['reallocations']} allocations; report {cfg.out / 'survey.png'}")
+    log(
+        f"survey: {fig['coverage_pct']:.2f} % covered, {c['done']} of {len(book.lines)} lines done, "
+        f"{fig['holidays']} holidays, {fig['reallocations']} allocations; report {cfg.out / 'survey.png'}"
+    )
     return fig
 
 

@@ -54,7 +54,9 @@ class UdpLink:
     async def open(self) -> UdpLink:
         self._loop = asyncio.get_running_loop()
         try:
-            infos = await self._loop.getaddrinfo(self.url.host, self.url.port, type=socket.SOCK_DGRAM)
+            infos = await self._loop.getaddrinfo(
+                self.url.host, self.url.port, type=socket.SOCK_DGRAM
+            )
             family, _, _, _, address = infos[0]
             sock = socket.socket(family, socket.SOCK_DGRAM)
             try:
@@ -141,8 +143,9 @@ class SerialLink:
         import serial  # pyserial
 
         try:
-            self._port = serial.serial_for_url(self.url.device, baudrate=self.url.baud, timeout=0,
-                                               write_timeout=0)
+            self._port = serial.serial_for_url(
+                self.url.device, baudrate=self.url.baud, timeout=0, write_timeout=0
+            )
         except (serial.SerialException, ValueError) as exc:
             raise TransportError(f"{self.url}: {exc}") from exc
         if hasattr(self._port, "fileno"):
@@ -198,7 +201,9 @@ def frame_boundary(buf: bytes | bytearray) -> int:
         if b == MAGIC_V2:
             if n - i < 3:
                 break
-            total = HEADER_V2 + buf[i + 1] + 2 + (SIGNATURE_LEN if buf[i + 2] & INCOMPAT_SIGNED else 0)
+            total = (
+                HEADER_V2 + buf[i + 1] + 2 + (SIGNATURE_LEN if buf[i + 2] & INCOMPAT_SIGNED else 0)
+            )
         else:
             if n - i < 2:
                 break
@@ -255,7 +260,9 @@ class TcpLink:
     async def open(self) -> TcpLink:
         try:
             if self.url.scheme == "tcpin":
-                self._server = await asyncio.start_server(self._accept, self.url.host, self.url.port)
+                self._server = await asyncio.start_server(
+                    self._accept, self.url.host, self.url.port
+                )
             else:
                 await self._connect()
         except OSError as exc:
@@ -387,5 +394,14 @@ def is_datagram(link: Link) -> bool:
     return isinstance(link, UdpLink)
 
 
-__all__ = ["Address", "Link", "SerialLink", "TcpLink", "TransportError", "UdpLink", "frame_boundary",
-           "is_datagram", "open_link"]
+__all__ = [
+    "Address",
+    "Link",
+    "SerialLink",
+    "TcpLink",
+    "TransportError",
+    "UdpLink",
+    "frame_boundary",
+    "is_datagram",
+    "open_link",
+]

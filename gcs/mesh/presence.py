@@ -33,7 +33,10 @@ _NOT_IN_NAME = re.compile(r"[/*$?#\s]+")
 
 def default_name(host: str | None = None, pid: int | None = None) -> str:
     """``gcs-<host>-<pid>``: unique per process on a mesh of machines with distinct host names."""
-    host = _NOT_IN_NAME.sub("-", host if host is not None else socket.gethostname()).strip("-") or "host"
+    host = (
+        _NOT_IN_NAME.sub("-", host if host is not None else socket.gethostname()).strip("-")
+        or "host"
+    )
     name = f"gcs-{host}-{os.getpid() if pid is None else pid}"
     return check_gcs_name(name)
 
@@ -85,11 +88,17 @@ class Presence:
             if found and found[0].name != self.name:
                 put(ClaimSeen(found[0], s.kind == zenoh.SampleKind.PUT))
 
-        self._subscribers.append(live.declare_subscriber(gcs_key(self.fleet, "*", "alive"), on_alive, history=True))
-        self._subscribers.append(live.declare_subscriber(every_claim(self.fleet), on_claim, history=True))
+        self._subscribers.append(
+            live.declare_subscriber(gcs_key(self.fleet, "*", "alive"), on_alive, history=True)
+        )
+        self._subscribers.append(
+            live.declare_subscriber(every_claim(self.fleet), on_claim, history=True)
+        )
         return self
 
-    def others(self, timeout_s: float = 2.0, queries: int = 2, gap_s: float = 0.1) -> dict[int, Claim]:
+    def others(
+        self, timeout_s: float = 2.0, queries: int = 2, gap_s: float = 0.1
+    ) -> dict[int, Claim]:
         """The owner of each network among the other GCS processes' claims: the union of
         ``queries`` liveliness queries ``gap_s`` apart and of what a liveliness subscriber with
         history, declared for the while, has been told. On a loaded machine a lone query now and
@@ -102,7 +111,9 @@ class Presence:
             if s.kind == zenoh.SampleKind.PUT:
                 pushed.extend(claims_of([_AsReply(s)]))
 
-        sub = self.session.liveliness().declare_subscriber(every_claim(self.fleet), on_claim, history=True)
+        sub = self.session.liveliness().declare_subscriber(
+            every_claim(self.fleet), on_claim, history=True
+        )
         try:
             seen: list[Claim] = []
             for k in range(max(1, queries)):
@@ -145,13 +156,16 @@ class Presence:
             if c is not None:
                 raise NetworkClaimed(
                     f"network {n}: already owned by GCS {c.name!r} (term {c.term}) on fleet {self.fleet!r}; "
-                    f"GCS {self.name!r} refuses to serve it (another --link network, or --standby-for {c.name})")
+                    f"GCS {self.name!r} refuses to serve it (another --link network, or --standby-for {c.name})"
+                )
         return taken
 
     def claim(self, networks: Iterable[int], term: int) -> None:
         """Declare this GCS's claims of ``networks`` in ``term`` (replacing older claims of them)."""
         for n in sorted(set(networks)):
-            token = self.session.liveliness().declare_token(claim_key(self.fleet, self.name, n, term))
+            token = self.session.liveliness().declare_token(
+                claim_key(self.fleet, self.name, n, term)
+            )
             with self._lock:
                 old, self._tokens[n] = self._tokens.get(n), token
             if old is not None:
@@ -172,7 +186,9 @@ class Presence:
 
     def close(self) -> None:
         with self._lock:
-            entities = [*self._tokens.values(), *self._subscribers] + ([self._alive] if self._alive else [])
+            entities = [*self._tokens.values(), *self._subscribers] + (
+                [self._alive] if self._alive else []
+            )
             self._tokens.clear()
             self._subscribers.clear()
             self._alive = None

@@ -43,12 +43,19 @@ class MeshShell:
         if role.standby:
             if self.bus.config.connect:
                 wait_for_transport(self.bus.session, self.timeout_s)
-            if role.standby_for not in alive_names(self.bus.session, self.bus.fleet, self.timeout_s):
-                notes.append(f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it appears, "
-                             "and taking over only once it has gone")
+            if role.standby_for not in alive_names(
+                self.bus.session, self.bus.fleet, self.timeout_s
+            ):
+                notes.append(
+                    f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it appears, "
+                    "and taking over only once it has gone"
+                )
             self._path_sub = self.bus.session.declare_subscriber(
-                every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes()))
-            for reply in self.bus.session.get(every_vessel(self.bus.fleet, "path"), timeout=self.timeout_s):
+                every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes())
+            )
+            for reply in self.bus.session.get(
+                every_vessel(self.bus.fleet, "path"), timeout=self.timeout_s
+            ):
                 if reply.ok is not None:
                     self._on_path(reply.ok.payload.to_bytes())
         else:
@@ -99,8 +106,11 @@ class MeshShell:
             except ValueError:
                 self.paths_dropped += 1
                 continue
-            if isinstance(payload, dict) and isinstance(payload.get("network"), int) \
-                    and payload["network"] in self.role.networks:
+            if (
+                isinstance(payload, dict)
+                and isinstance(payload.get("network"), int)
+                and payload["network"] in self.role.networks
+            ):
                 out.append(payload)
 
     def close(self) -> None:

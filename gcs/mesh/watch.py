@@ -29,9 +29,16 @@ LISTEN_PERIOD_S = 1.0  # GCS seconds between the empty datagrams that say where 
 class MeshWatch:
     """Carry out ``mesh``'s events on ``core``; ``execute`` and ``publish`` are the service's."""
 
-    def __init__(self, mesh: MeshShell, core: GcsCore, links: Mapping[str, Link], bus: Any,
-                 execute: Callable[[list[Action]], None], publish: Callable[[Publish], None],
-                 wall: Callable[[], float]) -> None:
+    def __init__(
+        self,
+        mesh: MeshShell,
+        core: GcsCore,
+        links: Mapping[str, Link],
+        bus: Any,
+        execute: Callable[[list[Action]], None],
+        publish: Callable[[Publish], None],
+        wall: Callable[[], float],
+    ) -> None:
         self.mesh = mesh
         self.core = core
         self.links = links
@@ -56,8 +63,11 @@ class MeshWatch:
                 if isinstance(link, UdpLink) and link.url.scheme == "udpout":
                     link.send(b"")
         role = self.mesh.role
-        if role.took_over_wall_s is not None and role.first_beacon_wall_s is None \
-                and self.core.stats["beacons"] > role.beacons_at_takeover:
+        if (
+            role.took_over_wall_s is not None
+            and role.first_beacon_wall_s is None
+            and self.core.stats["beacons"] > role.beacons_at_takeover
+        ):
             role.first_beacon_wall_s = self.wall()  # the takeover is on the air
 
         for payload in self.mesh.adopted_paths():
@@ -68,22 +78,41 @@ class MeshWatch:
                 log.warning("standby: %s", exc)
         for ev in self.mesh.poll():
             if isinstance(ev, TookOver):
-                words.warning("took over from GCS %r (its token went): term %d, network(s) %s",
-                              ev.primary, ev.term, ", ".join(map(str, ev.networks)))
-                role.took_over_wall_s, role.beacons_at_takeover = self.wall(), self.core.stats["beacons"]
+                words.warning(
+                    "took over from GCS %r (its token went): term %d, network(s) %s",
+                    ev.primary,
+                    ev.term,
+                    ", ".join(map(str, ev.networks)),
+                )
+                role.took_over_wall_s, role.beacons_at_takeover = (
+                    self.wall(),
+                    self.core.stats["beacons"],
+                )
                 self.execute(take_over(self.core, now_s))
-                if self.bus is not None:  # now this GCS speaks for the fleet: tokens and latest values
+                if (
+                    self.bus is not None
+                ):  # now this GCS speaks for the fleet: tokens and latest values
                     for vid in self.core.vessels:
                         if not self.core.is_lost(vid):
                             self.bus.declare_alive(vid)
                     for p in self.core.latest():
                         self.publish(p)
             elif isinstance(ev, Fenced):
-                log.error("GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting there",
-                          ev.claim.name, ev.claim.network, ev.claim.term, role.term)
+                log.error(
+                    "GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting there",
+                    ev.claim.name,
+                    ev.claim.network,
+                    ev.claim.term,
+                    role.term,
+                )
             elif isinstance(ev, ClaimConflict):
-                log.error("GCS %r also claims network %d (term %d); this GCS (term %d) keeps it",
-                          ev.claim.name, ev.claim.network, ev.claim.term, role.term)
+                log.error(
+                    "GCS %r also claims network %d (term %d); this GCS (term %d) keeps it",
+                    ev.claim.name,
+                    ev.claim.network,
+                    ev.claim.term,
+                    role.term,
+                )
 
 
 __all__ = ["MeshWatch"]

@@ -26,27 +26,55 @@ def vessel_view(core: GcsCore, v: Vessel, state: dict | None) -> VesselView:
     """Vessel ``v`` of ``core`` as the proxy shows it, at ``state`` (an ``oceano.state/1`` payload; None: no fix)."""
     origin = core.config.origin
     rec = core.registry.vessels.get(v.vid)
-    base = dict(vid=v.vid, sysid=v.sysid, kind=v.kind, mode=v.mode, armed=v.armed, lost=core.is_lost(v.vid),
-                home_lat_deg=origin.lat_deg, home_lon_deg=origin.lon_deg, home_alt_m=origin.alt_m,
-                link_loss=rec.loss if rec else 0.0, frames_missing=rec.seq_lost if rec else 0)
+    base = dict(
+        vid=v.vid,
+        sysid=v.sysid,
+        kind=v.kind,
+        mode=v.mode,
+        armed=v.armed,
+        lost=core.is_lost(v.vid),
+        home_lat_deg=origin.lat_deg,
+        home_lon_deg=origin.lon_deg,
+        home_alt_m=origin.alt_m,
+        link_loss=rec.loss if rec else 0.0,
+        frames_missing=rec.seq_lost if rec else 0,
+    )
     if state is not None:
-        base.update({k: state[k] for k in ("lat_deg", "lon_deg", "vx_mps", "vy_mps", "heading_rad",
-                                           "yaw_rate_radps", "sigma_pos_m", "t_s")})
+        base.update(
+            {
+                k: state[k]
+                for k in (
+                    "lat_deg",
+                    "lon_deg",
+                    "vx_mps",
+                    "vy_mps",
+                    "heading_rad",
+                    "yaw_rate_radps",
+                    "sigma_pos_m",
+                    "t_s",
+                )
+            }
+        )
     return VesselView(**base)
 
 
 class CoreFleet:
     """The vessels of ``network`` of ``core``; ``execute`` carries out the core's actions."""
 
-    def __init__(self, core: GcsCore, execute: Callable[[Iterable], None], network: int = 0) -> None:
+    def __init__(
+        self, core: GcsCore, execute: Callable[[Iterable], None], network: int = 0
+    ) -> None:
         self.core = core
         self.execute = execute
         self.network = network
 
     def views(self, now_s: float) -> list[VesselView]:
         core = self.core
-        return [vessel_view(core, v, core.state_payload(v) if v.fused is not None else None)
-                for v in core.vessels.values() if v.network == self.network]
+        return [
+            vessel_view(core, v, core.state_payload(v) if v.fused is not None else None)
+            for v in core.vessels.values()
+            if v.network == self.network
+        ]
 
     def vid(self, sysid: int) -> int:
         return vessel_id(self.network, sysid)
@@ -99,8 +127,13 @@ class CoreFleet:
     def params(self, vid: int) -> tuple[Param, ...]:
         cfg = self.core.config
         plan = self.core.plans.get(self.network)
-        return vessel_params(split(vid)[1], cfg.limits.speed_mps, cfg.limits.lateral_accel_mps2,
-                             plan.rate_hz if plan else cfg.rate_hz, plan.cycle_s if plan else cfg.cycle_s)
+        return vessel_params(
+            split(vid)[1],
+            cfg.limits.speed_mps,
+            cfg.limits.lateral_accel_mps2,
+            plan.rate_hz if plan else cfg.rate_hz,
+            plan.cycle_s if plan else cfg.cycle_s,
+        )
 
 
 __all__ = ["CoreFleet", "vessel_view"]

@@ -43,7 +43,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import GCS_SYSTEM_ID
 
 from ..errors import CommandError
@@ -62,24 +62,27 @@ class Param:
     type: int = mav.MAV_PARAM_TYPE_REAL32
 
 
-def vessel_params(sysid: int, speed_mps: float, lateral_accel_mps2: float, rate_hz: float,
-                  cycle_s: float) -> tuple[Param, ...]:
+def vessel_params(
+    sysid: int, speed_mps: float, lateral_accel_mps2: float, rate_hz: float, cycle_s: float
+) -> tuple[Param, ...]:
     """The table of one vessel, in PARAM_VALUE index order."""
-    return (Param("SYSID_THISMAV", float(sysid), _I16),
-            Param("SYSID_MYGCS", float(GCS_SYSTEM_ID), _I16),
-            Param("FRAME_CLASS", 2.0, _I8),
-            Param("FRAME_TYPE", 0.0, _I8),
-            Param("CRUISE_SPEED", float(speed_mps)),
-            Param("WP_SPEED", float(speed_mps)),
-            Param("TURN_MAX_G", float(lateral_accel_mps2) / G_MPS2),
-            Param("MIS_DONE_BEHAVE", float(MIS_DONE_HOLD), _I8),
-            Param("ARMING_CHECK", 0.0, _I32),
-            Param("BATT_MONITOR", 0.0, _I8),
-            Param("FENCE_ENABLE", 0.0, _I8),
-            Param("FENCE_TOTAL", 0.0, _I8),
-            Param("FENCE_ACTION", 0.0, _I8),
-            Param("OCN_RATE_HZ", float(rate_hz)),
-            Param("OCN_CYCLE_S", float(cycle_s)))
+    return (
+        Param("SYSID_THISMAV", float(sysid), _I16),
+        Param("SYSID_MYGCS", float(GCS_SYSTEM_ID), _I16),
+        Param("FRAME_CLASS", 2.0, _I8),
+        Param("FRAME_TYPE", 0.0, _I8),
+        Param("CRUISE_SPEED", float(speed_mps)),
+        Param("WP_SPEED", float(speed_mps)),
+        Param("TURN_MAX_G", float(lateral_accel_mps2) / G_MPS2),
+        Param("MIS_DONE_BEHAVE", float(MIS_DONE_HOLD), _I8),
+        Param("ARMING_CHECK", 0.0, _I32),
+        Param("BATT_MONITOR", 0.0, _I8),
+        Param("FENCE_ENABLE", 0.0, _I8),
+        Param("FENCE_TOTAL", 0.0, _I8),
+        Param("FENCE_ACTION", 0.0, _I8),
+        Param("OCN_RATE_HZ", float(rate_hz)),
+        Param("OCN_CYCLE_S", float(cycle_s)),
+    )
 
 
 def param_name(m) -> str:
@@ -89,12 +92,18 @@ def param_name(m) -> str:
 
 def value_message(params: tuple[Param, ...], index: int) -> mav.MAVLink_param_value_message:
     p = params[index]
-    return mav.MAVLink_param_value_message(p.name.encode("ascii"), p.value, p.type, len(params), index)
+    return mav.MAVLink_param_value_message(
+        p.name.encode("ascii"), p.value, p.type, len(params), index
+    )
 
 
-def refusal(src: tuple[int, int], name: str, index: int, error: int) -> mav.MAVLink_param_error_message:
+def refusal(
+    src: tuple[int, int], name: str, index: int, error: int
+) -> mav.MAVLink_param_error_message:
     """PARAM_ERROR to the client ``src`` (system, component) about ``name`` (or ``index``, -1: by name)."""
-    return mav.MAVLink_param_error_message(src[0], src[1], name[:16].encode("ascii", "replace"), index, error)
+    return mav.MAVLink_param_error_message(
+        src[0], src[1], name[:16].encode("ascii", "replace"), index, error
+    )
 
 
 def value_of(params: tuple[Param, ...], name: str) -> float:
@@ -115,8 +124,13 @@ class ParamAnswer:
     unknown: bool = False  # no parameter of that name or index
 
 
-def answer(params: tuple[Param, ...], m, msgid: int, src: tuple[int, int],
-           set_param: Callable[[str, float], tuple[Param, ...]]) -> ParamAnswer:
+def answer(
+    params: tuple[Param, ...],
+    m,
+    msgid: int,
+    src: tuple[int, int],
+    set_param: Callable[[str, float], tuple[Param, ...]],
+) -> ParamAnswer:
     """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET ``m`` from client ``src`` (system, component).
 
     ``set_param(name, value)`` carries out a set of a :data:`SETTABLE` one and returns the new
@@ -127,7 +141,9 @@ def answer(params: tuple[Param, ...], m, msgid: int, src: tuple[int, int],
     index = m.param_index if msgid == mav.MAVLINK_MSG_ID_PARAM_REQUEST_READ else -1
     i = find(params, name, index)
     if i is None:
-        return ParamAnswer((refusal(src, name, index, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST),), unknown=True)
+        return ParamAnswer(
+            (refusal(src, name, index, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST),), unknown=True
+        )
     if msgid == mav.MAVLINK_MSG_ID_PARAM_SET:
         name, why, error = params[i].name, None, mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
         if name not in SETTABLE:
@@ -154,5 +170,16 @@ def find(params: tuple[Param, ...], name: str, index: int = -1) -> int | None:
     return None
 
 
-__all__ = ["MIS_DONE_HOLD", "Param", "ParamAnswer", "SETTABLE", "answer", "find", "param_name", "refusal",
-           "value_message", "value_of", "vessel_params"]
+__all__ = [
+    "MIS_DONE_HOLD",
+    "SETTABLE",
+    "Param",
+    "ParamAnswer",
+    "answer",
+    "find",
+    "param_name",
+    "refusal",
+    "value_message",
+    "value_of",
+    "vessel_params",
+]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.modes import RoverMode
 from simulator.vehicle.telemetry import heartbeat_message
 
@@ -26,16 +26,31 @@ from .habits import PROTOCOL_VERSION_ID, ProtocolVersion
 #: The geofence is reported as what it is: present and healthy (so that ground stations, MAVProxy's
 #: "fence breach", do not read a missing bit as a breach) but not enabled: no fence is enforced
 #: (the fence list is empty, FENCE_ENABLE 0); the planner keeps paths inside the water polygon.
-SENSORS = (mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_SENSOR_3D_MAG | mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
-           | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL | mav.MAV_SYS_STATUS_AHRS | mav.MAV_SYS_STATUS_GEOFENCE
-           | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION)
-_NEED_FIX = mav.MAV_SYS_STATUS_SENSOR_GPS | mav.MAV_SYS_STATUS_AHRS | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+SENSORS = (
+    mav.MAV_SYS_STATUS_SENSOR_GPS
+    | mav.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mav.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mav.MAV_SYS_STATUS_AHRS
+    | mav.MAV_SYS_STATUS_GEOFENCE
+    | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mav.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+)
+_NEED_FIX = (
+    mav.MAV_SYS_STATUS_SENSOR_GPS
+    | mav.MAV_SYS_STATUS_AHRS
+    | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+)
 
 #: ArduPilot Rover 4.5.0 (official), as ArduPilot packs a version: major, minor, patch, type.
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
-CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
+CAPABILITIES = (
+    mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mav.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | mav.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
 
 
 @dataclass(frozen=True)
@@ -67,7 +82,9 @@ class VesselView:
     mission_total: int = 0
     mission_started: bool = False
     mission_complete: bool = False
-    link_loss: float = 0.0  # fraction of the boat's frames missing by sequence number (the GCS's registry)
+    link_loss: float = (
+        0.0  # fraction of the boat's frames missing by sequence number (the GCS's registry)
+    )
     frames_missing: int = 0  # how many, since it was first heard
 
     @property
@@ -107,34 +124,75 @@ def sys_status(v: VesselView) -> mav.MAVLink_sys_status_message:
     # Battery unknown: voltage UINT16_MAX, current -1, remaining -1 (MAVLink's "not known").
     # The drop rate is the radio link's as the GCS counts it (c%: 1 = 0.01 %), not the endpoint's.
     drop_cpct = min(10000, max(0, round(v.link_loss * 10000)))
-    return mav.MAVLink_sys_status_message(SENSORS, SENSORS & ~mav.MAV_SYS_STATUS_GEOFENCE, healthy, 0, 65535, -1, -1,
-                                          drop_cpct, min(65535, max(0, v.frames_missing)), 0, 0, 0, 0)
+    return mav.MAVLink_sys_status_message(
+        SENSORS,
+        SENSORS & ~mav.MAV_SYS_STATUS_GEOFENCE,
+        healthy,
+        0,
+        65535,
+        -1,
+        -1,
+        drop_cpct,
+        min(65535, max(0, v.frames_missing)),
+        0,
+        0,
+        0,
+        0,
+    )
 
 
 def global_position_int(v: VesselView, boot_ms: int) -> mav.MAVLink_global_position_int_message:
     return mav.MAVLink_global_position_int_message(
-        boot_ms & 0xFFFFFFFF, round((v.lat_deg or 0.0) * 1e7), round((v.lon_deg or 0.0) * 1e7),
-        round(v.home_alt_m * 1000), 0, _i16(v.vy_mps * 100), _i16(v.vx_mps * 100), 0, _cdeg(v.compass_rad))
+        boot_ms & 0xFFFFFFFF,
+        round((v.lat_deg or 0.0) * 1e7),
+        round((v.lon_deg or 0.0) * 1e7),
+        round(v.home_alt_m * 1000),
+        0,
+        _i16(v.vy_mps * 100),
+        _i16(v.vx_mps * 100),
+        0,
+        _cdeg(v.compass_rad),
+    )
 
 
 def attitude(v: VesselView, boot_ms: int) -> mav.MAVLink_attitude_message:
-    return mav.MAVLink_attitude_message(boot_ms & 0xFFFFFFFF, 0.0, 0.0, math.remainder(v.compass_rad, 2 * math.pi),
-                                        0.0, 0.0, -v.yaw_rate_radps)
+    return mav.MAVLink_attitude_message(
+        boot_ms & 0xFFFFFFFF,
+        0.0,
+        0.0,
+        math.remainder(v.compass_rad, 2 * math.pi),
+        0.0,
+        0.0,
+        -v.yaw_rate_radps,
+    )
 
 
 def vfr_hud(v: VesselView) -> mav.MAVLink_vfr_hud_message:
-    return mav.MAVLink_vfr_hud_message(v.speed_mps, v.speed_mps, round(math.degrees(v.compass_rad)) % 360, 0,
-                                       0.0, 0.0)
+    return mav.MAVLink_vfr_hud_message(
+        v.speed_mps, v.speed_mps, round(math.degrees(v.compass_rad)) % 360, 0, 0.0, 0.0
+    )
 
 
 def gps_raw_int(v: VesselView, boot_ms: int) -> mav.MAVLink_gps_raw_int_message:
     """The fused position as a fix: 3D while the vessel is heard, none before (eph from σ, cm)."""
-    fix = mav.GPS_FIX_TYPE_3D_FIX if (v.lat_deg is not None and not v.lost) else mav.GPS_FIX_TYPE_NO_FIX
+    fix = (
+        mav.GPS_FIX_TYPE_3D_FIX
+        if (v.lat_deg is not None and not v.lost)
+        else mav.GPS_FIX_TYPE_NO_FIX
+    )
     eph = min(65534, round(max(v.sigma_pos_m, 0.01) * 100))
     return mav.MAVLink_gps_raw_int_message(
-        boot_ms * 1000, fix, round((v.lat_deg or 0.0) * 1e7), round((v.lon_deg or 0.0) * 1e7),
-        round(v.home_alt_m * 1000), eph, 65535, min(65534, round(v.speed_mps * 100)), _cdeg(math.atan2(
-            v.vx_mps, v.vy_mps)), 255)
+        boot_ms * 1000,
+        fix,
+        round((v.lat_deg or 0.0) * 1e7),
+        round((v.lon_deg or 0.0) * 1e7),
+        round(v.home_alt_m * 1000),
+        eph,
+        65535,
+        min(65534, round(v.speed_mps * 100)),
+        _cdeg(math.atan2(v.vx_mps, v.vy_mps)),
+        255,
+    )
 
 
 def mission_current(v: VesselView) -> mav.MAVLink_mission_current_message:
@@ -146,23 +204,37 @@ def mission_current(v: VesselView) -> mav.MAVLink_mission_current_message:
         state = mav.MISSION_STATE_ACTIVE if v.mode == RoverMode.AUTO else mav.MISSION_STATE_PAUSED
     else:
         state = mav.MISSION_STATE_NOT_STARTED
-    return mav.MAVLink_mission_current_message(v.mission_seq, v.mission_total - 1, state,
-                                               1 if v.mode == RoverMode.AUTO else 2)
+    return mav.MAVLink_mission_current_message(
+        v.mission_seq, v.mission_total - 1, state, 1 if v.mode == RoverMode.AUTO else 2
+    )
 
 
 def home_position(v: VesselView) -> mav.MAVLink_home_position_message:
-    return mav.MAVLink_home_position_message(round(v.home_lat_deg * 1e7), round(v.home_lon_deg * 1e7),
-                                             round(v.home_alt_m * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-                                             0.0, 0.0, 0.0, 0)
+    return mav.MAVLink_home_position_message(
+        round(v.home_lat_deg * 1e7),
+        round(v.home_lon_deg * 1e7),
+        round(v.home_alt_m * 1000),
+        0.0,
+        0.0,
+        0.0,
+        [1.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+        0,
+    )
 
 
 def extended_sys_state() -> mav.MAVLink_extended_sys_state_message:
-    return mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, mav.MAV_LANDED_STATE_ON_GROUND)
+    return mav.MAVLink_extended_sys_state_message(
+        mav.MAV_VTOL_STATE_UNDEFINED, mav.MAV_LANDED_STATE_ON_GROUND
+    )
 
 
 def autopilot_version(v: VesselView) -> mav.MAVLink_autopilot_version_message:
-    return mav.MAVLink_autopilot_version_message(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8,
-                                                 [0] * 8, 0, 0, v.vid, [0] * 18)
+    return mav.MAVLink_autopilot_version_message(
+        CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.vid, [0] * 18
+    )
 
 
 #: Message id -> builder, for streams and MAV_CMD_REQUEST_MESSAGE.
@@ -180,8 +252,13 @@ BUILDERS = {
     PROTOCOL_VERSION_ID: lambda v, ms: ProtocolVersion(),
 }
 #: Messages that need a position: not sent before the GCS has fused one.
-NEEDS_FIX = frozenset({mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mav.MAVLINK_MSG_ID_ATTITUDE,
-                       mav.MAVLINK_MSG_ID_VFR_HUD})
+NEEDS_FIX = frozenset(
+    {
+        mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+        mav.MAVLINK_MSG_ID_ATTITUDE,
+        mav.MAVLINK_MSG_ID_VFR_HUD,
+    }
+)
 
 
 def build(msgid: int, v: VesselView, boot_ms: int):

@@ -8,11 +8,35 @@ loop.
 """
 
 from .errors import StandardError, StandardTimeout
-from .mavsdk import (MAVSDK_DEFAULT_TIMEOUT_S, StandardLink, StandardOp, StandardVessel, VesselIO, link_timeout_s,
-                     mavsdk_url, set_transfer_timeout, transfer_timeout_s)
+from .mavsdk import (
+    MAVSDK_DEFAULT_TIMEOUT_S,
+    StandardLink,
+    StandardOp,
+    StandardVessel,
+    VesselIO,
+    link_timeout_s,
+    mavsdk_url,
+    set_transfer_timeout,
+    transfer_timeout_s,
+)
 from .mission import StandardMission, Upload, decimate, mission_items
 from .samples import SampleBuilder
 
-__all__ = ["MAVSDK_DEFAULT_TIMEOUT_S", "SampleBuilder", "StandardError", "StandardLink", "StandardMission",
-           "StandardOp", "StandardTimeout", "StandardVessel", "Upload", "VesselIO", "decimate", "link_timeout_s",
-           "mavsdk_url", "mission_items", "set_transfer_timeout", "transfer_timeout_s"]
+__all__ = [
+    "MAVSDK_DEFAULT_TIMEOUT_S",
+    "SampleBuilder",
+    "StandardError",
+    "StandardLink",
+    "StandardMission",
+    "StandardOp",
+    "StandardTimeout",
+    "StandardVessel",
+    "Upload",
+    "VesselIO",
+    "decimate",
+    "link_timeout_s",
+    "mavsdk_url",
+    "mission_items",
+    "set_transfer_timeout",
+    "transfer_timeout_s",
+]

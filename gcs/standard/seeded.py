@@ -28,21 +28,23 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+import dialect as mav
 from dialect.budget import REDUCED_STREAM_HZ
-from dialect._generated import oceano as mav
 from dialect.messages import Valid, VesselSample
 from estimator.autopilot import AutopilotNoise
 from estimator.config import EstimatorConfig
+from gcs.fusion import Fusion, boat_envelope_config, report_interval_s
 from planner import bundled_mission_path, load_mission, to_local
 from simulator.fleet import SimFleet
 from simulator.vehicle import VehicleConfig
 
-from gcs.fusion import Fusion, boat_envelope_config, report_interval_s
-
 from .samples import SampleBuilder
 
-_MSGIDS = {"GLOBAL_POSITION_INT": mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-           "ATTITUDE": mav.MAVLINK_MSG_ID_ATTITUDE, "GPS_RAW_INT": mav.MAVLINK_MSG_ID_GPS_RAW_INT}
+_MSGIDS = {
+    "GLOBAL_POSITION_INT": mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    "ATTITUDE": mav.MAVLINK_MSG_ID_ATTITUDE,
+    "GPS_RAW_INT": mav.MAVLINK_MSG_ID_GPS_RAW_INT,
+}
 
 
 @dataclass(frozen=True)
@@ -77,12 +79,12 @@ class SeededRun:
     @property
     def rmse_m(self) -> float:
         """RMS of the position error's norm, m."""
-        return float(np.sqrt(np.mean(np.sum(self.err_m ** 2, axis=1))))
+        return float(np.sqrt(np.mean(np.sum(self.err_m**2, axis=1))))
 
     @property
     def sigma_ratio(self) -> float:
         """RMS |e| / RMS σ_pos (σ_pos = √(σx² + σy²)); 1 for a consistent filter."""
-        return self.rmse_m / float(np.sqrt(np.mean(np.sum(self.sigma_m ** 2, axis=1))))
+        return self.rmse_m / float(np.sqrt(np.mean(np.sum(self.sigma_m**2, axis=1))))
 
 
 #: Models of a stock boat's positions: its reports as white noise of σ 0.5 m (the GCS before
@@ -120,11 +122,19 @@ class Recording:
 
     def truth(self, t_s: np.ndarray) -> np.ndarray:
         """True position at times ``t_s``, (K, 2)."""
-        return np.stack([np.interp(t_s, self.truth_t_s, self.truth_xy_m[:, i]) for i in (0, 1)], axis=1)
+        return np.stack(
+            [np.interp(t_s, self.truth_t_s, self.truth_xy_m[:, i]) for i in (0, 1)], axis=1
+        )
 
 
-def _stock_samples(sim: SimFleet, rng: np.random.Generator, duration_s: float, loss: float,
-                   rates_hz: dict[str, float], builder: SampleBuilder) -> tuple[list, list]:
+def _stock_samples(
+    sim: SimFleet,
+    rng: np.random.Generator,
+    duration_s: float,
+    loss: float,
+    rates_hz: dict[str, float],
+    builder: SampleBuilder,
+) -> tuple[list, list]:
     core = sim.cores[0]
     intervals = {name: 1.0 / hz for name, hz in rates_hz.items() if name in _MSGIDS and hz > 0}
     due = dict.fromkeys(intervals, sim.t_s)
@@ -150,11 +160,15 @@ def _stock_samples(sim: SimFleet, rng: np.random.Generator, duration_s: float, l
             raw.append(smp)
 
 
-def _raw_position(smp: VesselSample | None, name: str, fields: dict, builder: SampleBuilder) -> VesselSample | None:
+def _raw_position(
+    smp: VesselSample | None, name: str, fields: dict, builder: SampleBuilder
+) -> VesselSample | None:
     """The alternative "prefer GPS_RAW_INT": positions from the receiver's fixes only (white,
     σ 0.5 m, at the GPS_RAW_INT rate), velocity and heading still from the autopilot's reports."""
     if smp is not None:  # a GLOBAL_POSITION_INT: keep all but the position
-        return replace(smp, x_m=math.nan, y_m=math.nan, valid=int(smp.valid) & ~int(Valid.X | Valid.Y))
+        return replace(
+            smp, x_m=math.nan, y_m=math.nan, valid=int(smp.valid) & ~int(Valid.X | Valid.Y)
+        )
     if name != "GPS_RAW_INT":
         return None
     x, y = to_local(int(fields["lat"]) * 1e-7, int(fields["lon"]) * 1e-7, builder.origin)
@@ -162,8 +176,9 @@ def _raw_position(smp: VesselSample | None, name: str, fields: dict, builder: Sa
     return VesselSample.from_readings(int(fields["time_usec"]) // 1000, vals, Valid.ALL)
 
 
-def _oceano_samples(sim: SimFleet, rng: np.random.Generator, duration_s: float, loss: float,
-                    rate_hz: float) -> list[VesselSample]:
+def _oceano_samples(
+    sim: SimFleet, rng: np.random.Generator, duration_s: float, loss: float, rate_hz: float
+) -> list[VesselSample]:
     core = sim.cores[0]
     out, last = [], -math.inf
     while sim.t_s < duration_s:
@@ -184,14 +199,26 @@ def _in_time_order(samples: list[VesselSample]) -> list[VesselSample]:
     for smp in sorted(samples, key=lambda s: s.time_boot_ms):
         if out and out[-1].time_boot_ms == smp.time_boot_ms:
             prev = out.pop()
-            vals = [b if int(smp.valid) >> i & 1 else a for i, (a, b) in enumerate(zip(prev.values, smp.values))]
-            smp = VesselSample.from_readings(smp.time_boot_ms, vals, int(prev.valid) | int(smp.valid))
+            vals = [
+                b if int(smp.valid) >> i & 1 else a
+                for i, (a, b) in enumerate(zip(prev.values, smp.values))
+            ]
+            smp = VesselSample.from_readings(
+                smp.time_boot_ms, vals, int(prev.valid) | int(smp.valid)
+            )
         out.append(smp)
     return out
 
 
-def record(seed: int, *, kind: str = "standard", duration_s: float = 300.0, loss: float = 0.05,
-           rates_hz=REDUCED_STREAM_HZ, oceano_rate_hz: float = 5.0) -> Recording:
+def record(
+    seed: int,
+    *,
+    kind: str = "standard",
+    duration_s: float = 300.0,
+    loss: float = 0.05,
+    rates_hz=REDUCED_STREAM_HZ,
+    oceano_rate_hz: float = 5.0,
+) -> Recording:
     """Sail one seeded run of a ``kind`` boat ("standard" or "oceano") and record what the GCS gets.
 
     Parameters
@@ -212,11 +239,18 @@ def record(seed: int, *, kind: str = "standard", duration_s: float = 300.0, loss
     if not 0.0 <= loss < 1.0:
         raise ValueError(f"loss={loss!r}: must be in [0, 1)")
     mission = load_mission(bundled_mission_path())
-    sim = SimFleet(1, mission.origin, mission=mission, seed=seed,
-                   config=VehicleConfig(standard_only=kind == "standard"))
+    sim = SimFleet(
+        1,
+        mission.origin,
+        mission=mission,
+        seed=seed,
+        config=VehicleConfig(standard_only=kind == "standard"),
+    )
     rng = np.random.default_rng([seed, 20])
     if kind == "standard":
-        samples, raw = _stock_samples(sim, rng, duration_s, loss, dict(rates_hz), SampleBuilder(mission.origin))
+        samples, raw = _stock_samples(
+            sim, rng, duration_s, loss, dict(rates_hz), SampleBuilder(mission.origin)
+        )
         interval_s = report_interval_s(rates_hz)
     else:
         samples, raw = _oceano_samples(sim, rng, duration_s, loss, oceano_rate_hz), []
@@ -229,8 +263,13 @@ def record(seed: int, *, kind: str = "standard", duration_s: float = 300.0, loss
     return Recording(kind, _in_time_order(samples), _in_time_order(raw), t_s, xy, interval_s)
 
 
-def fuse(rec: Recording, model: str = "autopilot", *, config: EstimatorConfig | None = None,
-         autopilot: AutopilotNoise | None = None) -> SeededRun:
+def fuse(
+    rec: Recording,
+    model: str = "autopilot",
+    *,
+    config: EstimatorConfig | None = None,
+    autopilot: AutopilotNoise | None = None,
+) -> SeededRun:
     """Run a recording through :class:`~gcs.fusion.Fusion`; ``model`` (one of :data:`MODELS`) says
     how a stock boat's positions are taken (an oceano boat's are raw fixes whatever it says)."""
     if model not in MODELS:
@@ -249,6 +288,11 @@ def fuse(rec: Recording, model: str = "autopilot", *, config: EstimatorConfig | 
     t = np.array([s.t_s for s in states])
     err = rec.truth(t) - np.array([[s.x_m, s.y_m] for s in states]).reshape(-1, 2)
     sig = np.array([[s.sigma_x_m, s.sigma_y_m] for s in states]).reshape(-1, 2)
-    rep = np.array([(smp.t_s, smp.x_m, smp.y_m) for smp in rec.samples
-                    if int(smp.valid) & Valid.X and int(smp.valid) & Valid.Y]).reshape(-1, 3)
+    rep = np.array(
+        [
+            (smp.t_s, smp.x_m, smp.y_m)
+            for smp in rec.samples
+            if int(smp.valid) & Valid.X and int(smp.valid) & Valid.Y
+        ]
+    ).reshape(-1, 3)
     return SeededRun(t, err, sig, rep[:, 0], rep[:, 1:] - rec.truth(rep[:, 0]))

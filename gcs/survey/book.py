@@ -94,8 +94,14 @@ class SurveyBook:
         Of the boats that sail it.
     """
 
-    def __init__(self, survey_id: str, area: Region, water: Region, lines: SurveyLines,
-                 limits: VehicleLimits = VehicleLimits()) -> None:
+    def __init__(
+        self,
+        survey_id: str,
+        area: Region,
+        water: Region,
+        lines: SurveyLines,
+        limits: VehicleLimits = VehicleLimits(),
+    ) -> None:
         if not survey_id or len(survey_id) > 64 or any(c in survey_id for c in "/*$?#"):
             raise SurveyError(f"survey id {survey_id!r}: 1..64 characters, none of '/*$?#'")
         self.survey_id = survey_id
@@ -108,7 +114,9 @@ class SurveyBook:
         self._sailable = water.buffer(-(run_out_m(limits) + SAILABLE_CLEARANCE_M * 0.5))
         self._index = lines.index()
         self.tracks: dict[int, list[tuple[float, float]]] = {}
-        self._fresh: dict[int, int] = {}  # vessel -> index of its first point not yet in the footprint
+        self._fresh: dict[
+            int, int
+        ] = {}  # vessel -> index of its first point not yet in the footprint
         self.footprint: Region | Polygon = Polygon()
         self.position: dict[int, tuple[float, float]] = {}
         self.boats: set[int] = set()  # the boats that have lines now
@@ -125,8 +133,13 @@ class SurveyBook:
             if ln.state == "done":
                 continue
             length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
-            whole = len(ln.holidays_m) == 1 and ln.holidays_m[0][1] - ln.holidays_m[0][0] >= length - MIN_REQUEUE_M
-            if ln.covered <= 0.01 or not ln.holidays_m or whole:  # a neighbour's overlap is no start
+            whole = (
+                len(ln.holidays_m) == 1
+                and ln.holidays_m[0][1] - ln.holidays_m[0][0] >= length - MIN_REQUEUE_M
+            )
+            if (
+                ln.covered <= 0.01 or not ln.holidays_m or whole
+            ):  # a neighbour's overlap is no start
                 ids.append(lid)
                 xy.append(ln.xy_m)
                 rows.append(self.lines.row[i])
@@ -149,10 +162,18 @@ class SurveyBook:
                     rows.append(self.lines.row[i])
         if not ids:
             return None
-        return SurveyLines(tuple(ids), np.asarray(xy), np.asarray(rows, float), self.lines.swath_m,
-                           self.lines.spacing_m, self.lines.heading_rad)
+        return SurveyLines(
+            tuple(ids),
+            np.asarray(xy),
+            np.asarray(rows, float),
+            self.lines.swath_m,
+            self.lines.spacing_m,
+            self.lines.heading_rad,
+        )
 
-    def _sailable_spans(self, p0: np.ndarray, p1: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _sailable_spans(
+        self, p0: np.ndarray, p1: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
         cut = self._sailable.intersection(shapely.LineString([p0, p1]))
         out = []
         for g in getattr(cut, "geoms", [cut]):
@@ -182,9 +203,19 @@ class SurveyBook:
         from planner.errors import PlannerError
 
         try:
-            plan = allocate(left, [Boat(v, (float(p[0]), float(p[1])), self.limits,
-                                        float(p[2]) if len(p) > 2 else None) for v, p in sorted(boats.items())],
-                            self.water)
+            plan = allocate(
+                left,
+                [
+                    Boat(
+                        v,
+                        (float(p[0]), float(p[1])),
+                        self.limits,
+                        float(p[2]) if len(p) > 2 else None,
+                    )
+                    for v, p in sorted(boats.items())
+                ],
+                self.water,
+            )
         except PlannerError as exc:
             raise SurveyError(f"survey {self.survey_id}: cannot plan what is left: {exc}") from exc
         out = []
@@ -195,7 +226,9 @@ class SurveyBook:
                 if ln.vessel is None:
                     ln.vessel, ln.order = b.vessel, k
             if b.path is not None:
-                out.append(Assignment(b.vessel, np.asarray(b.path.waypoints_xy_m), ids, b.duration_s))
+                out.append(
+                    Assignment(b.vessel, np.asarray(b.path.waypoints_xy_m), ids, b.duration_s)
+                )
         self.boats = {a.vessel for a in out}
         return out
 
@@ -207,8 +240,14 @@ class SurveyBook:
     # ------------------------------------------------------------- tracking
     def observe(self, vid: int, x_m: float, y_m: float) -> None:
         """A fused position of boat ``vid`` (local ENU, m); kept when it moved by ``TRACK_STEP_M``."""
-        if not (isinstance(x_m, (int, float)) and isinstance(y_m, (int, float))
-                and math.isfinite(x_m) and math.isfinite(y_m) and abs(x_m) < 1e6 and abs(y_m) < 1e6):
+        if not (
+            isinstance(x_m, (int, float))
+            and isinstance(y_m, (int, float))
+            and math.isfinite(x_m)
+            and math.isfinite(y_m)
+            and abs(x_m) < 1e6
+            and abs(y_m) < 1e6
+        ):
             self.stats["refused_positions"] += 1
             return
         self.stats["positions"] += 1
@@ -232,7 +271,11 @@ class SurveyBook:
             lo = max(0, first - CONTEXT_POINTS)
             xy = np.asarray(track[lo:], float)
             if len(xy) >= 2:
-                pieces.append(swath_footprint(xy, self.lines.swath_m, max_curvature_1pm=TRACK_MAX_CURVATURE_1PM))
+                pieces.append(
+                    swath_footprint(
+                        xy, self.lines.swath_m, max_curvature_1pm=TRACK_MAX_CURVATURE_1PM
+                    )
+                )
             self._fresh[vid] = max(len(track) - 1, 0)
         touched: set[int] = set()
         if pieces:
@@ -247,7 +290,9 @@ class SurveyBook:
         changed = []
         if touched:
             idx = sorted(touched)
-            for i, cov in zip(idx, line_coverage(self.lines, self._cells, self.footprint, indices=idx)):
+            for i, cov in zip(
+                idx, line_coverage(self.lines, self._cells, self.footprint, indices=idx)
+            ):
                 lid = self.lines.ids[i]
                 ln = self.book[lid]
                 before = (ln.state, round(ln.covered, 4))
@@ -289,13 +334,24 @@ class SurveyBook:
         report; the unsailed end of a line its owner is still on is no holiday yet)."""
         if all(ln.state == "done" for ln in self.book.values()):
             return True
-        return not any(ln.state == "running" for ln in self.book.values()) and self.remaining() is None
+        return (
+            not any(ln.state == "running" for ln in self.book.values()) and self.remaining() is None
+        )
 
     def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
         """Uncovered parts of the area larger than ``min_m2``."""
         gap = self.area.difference(self.footprint)
-        return [g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_m2]
+        return [
+            g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_m2
+        ]
 
 
-__all__ = ["Assignment", "DONE_HOLIDAY_FRACTION", "LINE_STATES", "Line", "MAX_TRACK_POINTS", "SurveyBook",
-           "TRACK_STEP_M"]
+__all__ = [
+    "DONE_HOLIDAY_FRACTION",
+    "LINE_STATES",
+    "MAX_TRACK_POINTS",
+    "TRACK_STEP_M",
+    "Assignment",
+    "Line",
+    "SurveyBook",
+]

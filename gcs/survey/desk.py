@@ -43,9 +43,13 @@ class DeskConfig:
         if self.policy not in POLICIES:
             raise SurveyError(f"survey policy {self.policy!r}: expected one of {POLICIES}")
         if not (math.isfinite(self.update_period_s) and 0.1 <= self.update_period_s <= 600):
-            raise SurveyError(f"survey update_period_s = {self.update_period_s!r}: expected 0.1..600 s")
+            raise SurveyError(
+                f"survey update_period_s = {self.update_period_s!r}: expected 0.1..600 s"
+            )
         if not (math.isfinite(self.reallocate_after_s) and 0 <= self.reallocate_after_s <= 3600):
-            raise SurveyError(f"survey reallocate_after_s = {self.reallocate_after_s!r}: expected 0..3600 s")
+            raise SurveyError(
+                f"survey reallocate_after_s = {self.reallocate_after_s!r}: expected 0..3600 s"
+            )
 
 
 class SurveyDesk:
@@ -62,8 +66,12 @@ class SurveyDesk:
         self._back: set[int] = set()  # boats found again since the last tick
         self.stats = {"reallocations": 0, "assign_errors": 0, "reallocation_errors": 0}
         self.last_error: str | None = None
-        self._dropped: dict[str, set[int]] = {}  # survey -> boats whose lines went to others when lost
-        self._retry_at: dict[str, float] = {}  # survey -> no reallocation before (s): after a failure
+        self._dropped: dict[
+            str, set[int]
+        ] = {}  # survey -> boats whose lines went to others when lost
+        self._retry_at: dict[
+            str, float
+        ] = {}  # survey -> no reallocation before (s): after a failure
 
     # ------------------------------------------------------------ commands
     def command(self, args: dict, now_s: float) -> tuple[dict, list]:
@@ -74,8 +82,11 @@ class SurveyDesk:
             return self._start(sid, args, now_s)
         book = self.surveys.get(sid)
         if book is None:
-            raise CommandError(f"survey: no survey {sid!r} (surveys: {sorted(self.surveys) or 'none'})",
-                               "survey", "id")
+            raise CommandError(
+                f"survey: no survey {sid!r} (surveys: {sorted(self.surveys) or 'none'})",
+                "survey",
+                "id",
+            )
         if action == "status":
             return self.status(book), []
         if action == "reallocate":
@@ -98,31 +109,51 @@ class SurveyDesk:
         from planner.survey_io import import_run_lines, load_area
 
         if sid in self.surveys and self.surveys[sid].boats:
-            raise CommandError(f"survey: {sid!r} is under way (stop it first, or reallocate)", "survey", "id")
+            raise CommandError(
+                f"survey: {sid!r} is under way (stop it first, or reallocate)", "survey", "id"
+            )
         vids = sorted(args.get("vessels") or [])
         if not vids:
-            raise CommandError("survey: needs vessels: the vessel ids that sail it", "survey", "vessels")
-        missing = [v for v in vids if self._position(v) is None]
+            raise CommandError(
+                "survey: needs vessels: the vessel ids that sail it", "survey", "vessels"
+            )
+        missing = [v for v in vids if self.position(v) is None]
         if missing:
-            raise CommandError(f"survey: vessel(s) {missing} have no position yet", "survey", "vessels")
+            raise CommandError(
+                f"survey: vessel(s) {missing} have no position yet", "survey", "vessels"
+            )
         if sid in self.surveys:  # resume a stopped survey on these boats
             return self.status(self.surveys[sid]), self._reallocate(self.surveys[sid], vids, now_s)
         try:
             files = self.core.files
-            area = files.loaded("area", args["area"]) or load_area(args["area"], self.core.config.origin, files)
+            area = files.loaded("area", args["area"]) or load_area(
+                args["area"], self.core.config.origin, files
+            )
             swath = args.get("swath_m", 40.0)
             if "depth_m" in args:
-                swath = swath_from_depth_m(args["depth_m"], math.radians(args.get("swath_angle_deg", 120.0)))
+                swath = swath_from_depth_m(
+                    args["depth_m"], math.radians(args.get("swath_angle_deg", 120.0))
+                )
             overlap = args.get("overlap", 0.1)
             if "lines" in args:
-                lines = import_run_lines(args["lines"], self.core.config.origin, swath, overlap, files=files)
+                lines = import_run_lines(
+                    args["lines"], self.core.config.origin, swath, overlap, files=files
+                )
             else:
                 heading = args.get("line_heading_deg")
-                lines = plan_lines(area.area, swath, overlap, water=area.water, limits=self.core.config.limits,
-                                   heading_rad=None if heading is None else math.radians(90.0 - heading))
+                lines = plan_lines(
+                    area.area,
+                    swath,
+                    overlap,
+                    water=area.water,
+                    limits=self.core.config.limits,
+                    heading_rad=None if heading is None else math.radians(90.0 - heading),
+                )
             book = SurveyBook(sid, area.area, area.water, lines, self.core.config.limits)
         except FileRefusedError as exc:
-            raise OperatorFileError(f"survey: {exc}", "survey", "area" if exc.what == "area" else "lines") from None
+            raise OperatorFileError(
+                f"survey: {exc}", "survey", "area" if exc.what == "area" else "lines"
+            ) from None
         except (PlannerError, SurveyError, OSError) as exc:
             raise CommandError(f"survey: {exc}", "survey", "area") from exc
         actions = self._reallocate(book, vids, now_s)
@@ -130,7 +161,7 @@ class SurveyDesk:
         self._out.append((sid, "plan", plan_payload(book)))
         return self.status(book), actions
 
-    def _position(self, vid: int) -> tuple[float, float, float] | None:
+    def position(self, vid: int) -> tuple[float, float, float] | None:
         """Vessel ``vid``'s fused position and heading (local ENU m, rad), or None."""
         v = self.core.vessels.get(vid)
         if v is None or v.fused is None:
@@ -138,7 +169,7 @@ class SurveyDesk:
         return float(v.fused.x_m), float(v.fused.y_m), float(v.fused.heading_rad)
 
     def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float) -> list:
-        boats = {v: p for v in vids if (p := self._position(v)) is not None}
+        boats = {v: p for v in vids if (p := self.position(v)) is not None}
         book.update()
         try:
             plan = book.allocate(boats)
@@ -158,14 +189,25 @@ class SurveyDesk:
         book.reallocations += 1
         self.stats["reallocations"] += 1
         self.dirty.add(book.survey_id)
-        self._out += [(book.survey_id, "plan", plan_payload(book)), (book.survey_id, "lines", lines_payload(book))]
+        self._out += [
+            (book.survey_id, "plan", plan_payload(book)),
+            (book.survey_id, "lines", lines_payload(book)),
+        ]
         return actions
 
     def status(self, book: SurveyBook) -> dict:
-        return {"survey": book.survey_id, "coverage_pct": round(100 * book.coverage(), 2), "counts": book.counts(),
-                "complete": book.complete, "boats": sorted(book.boats), "lost": sorted(set(self.lost) & book.boats),
-                "reallocations": book.reallocations, "errors": dict(self.stats), "last_error": self.last_error,
-                "lines": {v: book.lines_of(v) for v in sorted(book.boats)}}
+        return {
+            "survey": book.survey_id,
+            "coverage_pct": round(100 * book.coverage(), 2),
+            "counts": book.counts(),
+            "complete": book.complete,
+            "boats": sorted(book.boats),
+            "lost": sorted(set(self.lost) & book.boats),
+            "reallocations": book.reallocations,
+            "errors": dict(self.stats),
+            "last_error": self.last_error,
+            "lines": {v: book.lines_of(v) for v in sorted(book.boats)},
+        }
 
     # ------------------------------------------------------------ the core's actions
     def on_action(self, a, now_s: float) -> None:
@@ -192,7 +234,10 @@ class SurveyDesk:
             changed = book.update()
             if changed:
                 self.dirty.add(sid)
-                self._out += [(sid, "lines", lines_payload(book)), (sid, "coverage", coverage_payload(book))]
+                self._out += [
+                    (sid, "lines", lines_payload(book)),
+                    (sid, "coverage", coverage_payload(book)),
+                ]
             if self.config.policy != "auto" or book.complete or not book.boats:
                 continue
             wait = self.config.reallocate_after_s
@@ -206,7 +251,11 @@ class SurveyDesk:
             idle = {v for v in book.boats - gone if self._finished(v)}
             if idle and not (gone or back):
                 left = book.remaining()
-                owners = set() if left is None else {book.book[lid.split("/")[0]].vessel for lid in left.ids}
+                owners = (
+                    set()
+                    if left is None
+                    else {book.book[lid.split("/")[0]].vessel for lid in left.ids}
+                )
                 if not owners & (idle | {None}):
                     idle = set()
             if (gone or back or idle) and now_s >= self._retry_at.get(sid, -math.inf):
@@ -234,7 +283,10 @@ class SurveyDesk:
     def restore(self, books: list[SurveyBook]) -> None:
         for b in books:
             self.surveys[b.survey_id] = b
-            self._out += [(b.survey_id, "plan", plan_payload(b)), (b.survey_id, "coverage", coverage_payload(b))]
+            self._out += [
+                (b.survey_id, "plan", plan_payload(b)),
+                (b.survey_id, "coverage", coverage_payload(b)),
+            ]
 
 
-__all__ = ["DeskConfig", "POLICIES", "SurveyDesk"]
+__all__ = ["POLICIES", "DeskConfig", "SurveyDesk"]

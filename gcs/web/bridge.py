@@ -54,8 +54,15 @@ class ZenohFleet:
         How long a command waits for the GCS's reply (s).
     """
 
-    def __init__(self, config: BusConfig, feed: WebFeed, server: WebServer, loop: asyncio.AbstractEventLoop,
-                 query_timeout_s: float = 5.0, command_timeout_s: float = 5.0) -> None:
+    def __init__(
+        self,
+        config: BusConfig,
+        feed: WebFeed,
+        server: WebServer,
+        loop: asyncio.AbstractEventLoop,
+        query_timeout_s: float = 5.0,
+        command_timeout_s: float = 5.0,
+    ) -> None:
         self.config = config
         self.feed = feed
         self.server = server
@@ -73,7 +80,9 @@ class ZenohFleet:
         try:
             self.session = zenoh.open(self.config.to_zenoh())
         except Exception as exc:
-            raise BusOpenError(f"cannot connect to {list(self.config.connect)}: {zenoh_reason(exc)}") from exc
+            raise BusOpenError(
+                f"cannot connect to {list(self.config.connect)}: {zenoh_reason(exc)}"
+            ) from exc
         self.watch = FleetWatch(self.session, self.config.fleet, timeout_s=self.query_timeout_s)
         put = self.watch.events.put
         self._querier = self.session.declare_querier(command_key(self.config.fleet))
@@ -144,10 +153,14 @@ class ZenohFleet:
         if session is None:
             return error_envelope(BusError("the web server's Zenoh session is closed"))
         try:
-            return send_command(session, self.config.fleet, payload, timeout_s=self.command_timeout_s)
+            return send_command(
+                session, self.config.fleet, payload, timeout_s=self.command_timeout_s
+            )
         except BusError as exc:
             envelope = error_envelope(exc)
             if not self.feed.can_command:
-                envelope["error"]["message"] += (" (this server's Zenoh account does not reach the command "
-                                                 "queryable: not an operator?)")
+                envelope["error"]["message"] += (
+                    " (this server's Zenoh account does not reach the command "
+                    "queryable: not an operator?)"
+                )
             return envelope

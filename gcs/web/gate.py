@@ -25,8 +25,10 @@ from .guard import Door, LoginThrottled, Session
 
 #: Most bytes of a request body (the login form is all that has one).
 MAX_BODY_BYTES = 4 * 1024
-_CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
-        "connect-src 'self'{ws}; frame-ancestors 'none'; base-uri 'none'; form-action 'self'; object-src 'none'")
+_CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+    "connect-src 'self'{ws}; frame-ancestors 'none'; base-uri 'none'; form-action 'self'; object-src 'none'"
+)
 _MESSAGE = "<!--message-->"
 
 
@@ -45,8 +47,13 @@ class Gate:
         Called with a session's cookie id when it logs out (the server closes its sockets).
     """
 
-    def __init__(self, door: Door, counts: Counter, login_page: Callable[[], bytes],
-                 on_logout: Callable[[str], None] = lambda sid: None) -> None:
+    def __init__(
+        self,
+        door: Door,
+        counts: Counter,
+        login_page: Callable[[], bytes],
+        on_logout: Callable[[str], None] = lambda sid: None,
+    ) -> None:
         self.door = door
         self.counts = counts
         self.login_page = login_page
@@ -56,8 +63,13 @@ class Gate:
     def install(self, app: web.Application) -> None:
         app.middlewares.append(self._middleware)
         app.on_response_prepare.append(self._headers)
-        app.add_routes([web.get("/login", self._login_form), web.post("/login", self._login),
-                        web.post("/logout", self._logout)])
+        app.add_routes(
+            [
+                web.get("/login", self._login_form),
+                web.post("/login", self._login),
+                web.post("/logout", self._logout),
+            ]
+        )
 
     def bound(self, port: int) -> None:
         """The server listens on ``port``: its cookie's name (cookies are per host, not per port)."""
@@ -68,11 +80,15 @@ class Gate:
     async def _middleware(self, request: web.Request, handler) -> web.StreamResponse:
         if not self.door.host_ok(request.headers.get("Host")):
             self.counts["refused_host"] += 1
-            raise web.HTTPMisdirectedRequest(text="this server does not answer to that Host (see --allow-host)")
+            raise web.HTTPMisdirectedRequest(
+                text="this server does not answer to that Host (see --allow-host)"
+            )
         origin = request.headers.get("Origin")
         if origin is not None and not self.door.origin_ok(origin):
             self.counts["refused_origin"] += 1
-            raise web.HTTPForbidden(text=f"a request from origin {origin[:100]!r} refused: not this server's page")
+            raise web.HTTPForbidden(
+                text=f"a request from origin {origin[:100]!r} refused: not this server's page"
+            )
         return await handler(request)
 
     async def _headers(self, request: web.Request, response: web.StreamResponse) -> None:
@@ -111,16 +127,20 @@ class Gate:
             session = self.door.login(address, **secret)
         except LoginThrottled as wait:
             self.counts["refused_throttled"] += 1
-            raise web.HTTPTooManyRequests(text=f"too many failed logins from this address: try again in "
-                                               f"{wait.retry_after_s:.0f} s",
-                                          headers={"Retry-After": str(int(wait.retry_after_s) + 1)}) from None
+            raise web.HTTPTooManyRequests(
+                text=f"too many failed logins from this address: try again in "
+                f"{wait.retry_after_s:.0f} s",
+                headers={"Retry-After": str(int(wait.retry_after_s) + 1)},
+            ) from None
         self.counts["logins" if session is not None else "login_failed"] += 1
         return session
 
     def page(self, message: str = "", status: int = 200) -> web.Response:
         """The login form (what a browser without a login gets instead of the console)."""
-        body = self.login_page().replace(_MESSAGE.encode(), f'<p class="error">{html.escape(message)}</p>'.encode()
-                                         if message else b"")
+        body = self.login_page().replace(
+            _MESSAGE.encode(),
+            f'<p class="error">{html.escape(message)}</p>'.encode() if message else b"",
+        )
         return web.Response(body=body, status=status, content_type="text/html", charset="utf-8")
 
     def token_login(self, request: web.Request) -> web.StreamResponse:
@@ -132,8 +152,15 @@ class Gate:
 
     def _enter(self, request: web.Request, session: Session) -> web.StreamResponse:
         redirect = web.HTTPSeeOther("/")
-        redirect.set_cookie(self.cookie, self.door.open_session(session), max_age=int(self.door.session_ttl_s),
-                            path="/", httponly=True, samesite="Strict", secure=request.secure)
+        redirect.set_cookie(
+            self.cookie,
+            self.door.open_session(session),
+            max_age=int(self.door.session_ttl_s),
+            path="/",
+            httponly=True,
+            samesite="Strict",
+            secure=request.secure,
+        )
         raise redirect
 
     # ------------------------------------------------------------------ login routes
@@ -147,7 +174,9 @@ class Gate:
             raise web.HTTPForbidden(text="a login form must come from this server's page")
         if (request.content_length or 0) > MAX_BODY_BYTES:
             self.counts["refused_body"] += 1
-            raise web.HTTPRequestEntityTooLarge(max_size=MAX_BODY_BYTES, actual_size=request.content_length)
+            raise web.HTTPRequestEntityTooLarge(
+                max_size=MAX_BODY_BYTES, actual_size=request.content_length
+            )
         form = await request.post()
         token, user, password = (form.get(k) for k in ("token", "user", "password"))
         if isinstance(token, str) and token:

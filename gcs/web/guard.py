@@ -68,7 +68,9 @@ def _host_port(netloc: str, default_port: int) -> tuple[str, int] | None:
     return name.lower(), default_port if port is None else port
 
 
-def allowed_hosts(listen_host: str, port: int, extra: Iterable[str] = ()) -> frozenset[tuple[str, int]]:
+def allowed_hosts(
+    listen_host: str, port: int, extra: Iterable[str] = ()
+) -> frozenset[tuple[str, int]]:
     """The ``(name, port)`` a request's ``Host`` may carry.
 
     The listen address itself (a loopback one in all its spellings; a wildcard ``0.0.0.0``/``::``
@@ -84,7 +86,9 @@ def allowed_hosts(listen_host: str, port: int, extra: Iterable[str] = ()) -> fro
     for text in extra:
         hp = _host_port(text.strip(), port)
         if hp is None or not text.strip():
-            raise ConfigError(f"--allow-host {text!r}: expected NAME or NAME:PORT (IPv6 in brackets)")
+            raise ConfigError(
+                f"--allow-host {text!r}: expected NAME or NAME:PORT (IPv6 in brackets)"
+            )
         hosts.add(hp)
     return frozenset(hosts)
 
@@ -102,8 +106,10 @@ def read_secret_file(path: Path, what: str) -> str:
         if not stat.S_ISREG(info.st_mode):
             raise WebAccessFileError(f"{what} {path.name!r}: not a regular file")
         if info.st_mode & 0o077:
-            raise WebAccessFileError(f"{what} {path.name!r}: mode {stat.S_IMODE(info.st_mode):04o} lets "
-                                     f"others read it; chmod 600 it")
+            raise WebAccessFileError(
+                f"{what} {path.name!r}: mode {stat.S_IMODE(info.st_mode):04o} lets "
+                f"others read it; chmod 600 it"
+            )
         return path.read_text(encoding="utf-8")
     except OSError as exc:
         raise WebAccessFileError(f"{what} {path.name!r}: {exc.strerror}") from exc
@@ -115,7 +121,9 @@ def read_token_file(path: Path) -> str:
     """The login token in ``path`` (one line, at least 16 characters; mode 0600)."""
     token = read_secret_file(path, "--token-file").strip()
     if len(token) < 16 or any(c.isspace() for c in token):
-        raise WebAccessFileError(f"--token-file {path.name!r}: expected one token of 16 or more characters")
+        raise WebAccessFileError(
+            f"--token-file {path.name!r}: expected one token of 16 or more characters"
+        )
     return token
 
 
@@ -144,7 +152,9 @@ def read_accounts(path: Path) -> dict[str, tuple[str, str]]:
         if not sep or not user or not password:
             raise WebAccessFileError(f"--accounts {path.name!r} line {n}: expected user:password")
         if user in accounts or user == "token":
-            raise WebAccessFileError(f"--accounts {path.name!r} line {n}: user {user!r} again (or reserved)")
+            raise WebAccessFileError(
+                f"--accounts {path.name!r} line {n}: user {user!r} again (or reserved)"
+            )
         accounts[user] = (role, password)
     if not accounts:
         raise WebAccessFileError(f"--accounts {path.name!r}: no account in it")
@@ -178,9 +188,15 @@ class Door:
         Seconds, monotonic (tests pass their own).
     """
 
-    def __init__(self, hosts: frozenset[tuple[str, int]], token: str | None = None,
-                 accounts: dict[str, tuple[str, str]] | None = None, anonymous_read: bool = False,
-                 session_ttl_s: float = SESSION_TTL_S, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        hosts: frozenset[tuple[str, int]],
+        token: str | None = None,
+        accounts: dict[str, tuple[str, str]] | None = None,
+        anonymous_read: bool = False,
+        session_ttl_s: float = SESSION_TTL_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.hosts = hosts
         self.token = token or secrets.token_urlsafe(32)
         self.accounts = dict(accounts or {})
@@ -219,7 +235,11 @@ class Door:
     def _failed(self, address: str) -> None:
         failures, _ = self._failures.pop(address, (0, 0.0))
         failures += 1
-        wait_s = 0.0 if failures < FREE_FAILURES else min(MAX_BACKOFF_S, 2.0 ** (failures - FREE_FAILURES))
+        wait_s = (
+            0.0
+            if failures < FREE_FAILURES
+            else min(MAX_BACKOFF_S, 2.0 ** (failures - FREE_FAILURES))
+        )
         self._failures[address] = (failures, self.clock() + wait_s)
         while len(self._failures) > MAX_THROTTLED_ADDRESSES:
             self._failures.popitem(last=False)
@@ -228,8 +248,13 @@ class Door:
         """Failed logins of ``address`` since its last success."""
         return self._failures.get(address, (0, 0.0))[0]
 
-    def login(self, address: str, token: str | None = None, user: str | None = None,
-              password: str | None = None) -> Session | None:
+    def login(
+        self,
+        address: str,
+        token: str | None = None,
+        user: str | None = None,
+        password: str | None = None,
+    ) -> Session | None:
         """A session for a right token or user and password; None (a failure, counted) otherwise.
 
         Raises :class:`LoginThrottled` (without looking at the secret) while ``address`` must wait.
@@ -242,7 +267,9 @@ class Door:
         elif user is not None and password is not None:
             role, known = self.accounts.get(user, ("reader", None))
             # Compared even for an unknown user, so the time taken does not say which users exist.
-            right = hmac.compare_digest(password.encode(), (known or secrets.token_hex(16)).encode())
+            right = hmac.compare_digest(
+                password.encode(), (known or secrets.token_hex(16)).encode()
+            )
             if right and known is not None:
                 session = Session(user, role == "operator", self.clock() + self.session_ttl_s)
         if session is None:
@@ -255,7 +282,7 @@ class Door:
         """Keep ``session``; its id for the cookie."""
         sid = secrets.token_urlsafe(32)
         mine = [k for k, v in self._sessions.items() if v.user == session.user]  # oldest first
-        for old in mine[:max(0, len(mine) + 1 - MAX_SESSIONS_PER_USER)]:
+        for old in mine[: max(0, len(mine) + 1 - MAX_SESSIONS_PER_USER)]:
             del self._sessions[old]
         self._sessions[sid] = session
         while len(self._sessions) > MAX_SESSIONS:

@@ -30,7 +30,9 @@ class Outbox:
 
     def __init__(self, max_keys: int = 20_000, max_events: int = 256) -> None:
         if max_keys < 1 or max_events < 1:
-            raise ValueError(f"Outbox: max_keys={max_keys!r} and max_events={max_events!r} must be >= 1")
+            raise ValueError(
+                f"Outbox: max_keys={max_keys!r} and max_events={max_events!r} must be >= 1"
+            )
         self.max_keys = int(max_keys)
         self.max_events = int(max_events)
         self._keyed: OrderedDict[Hashable, Any] = OrderedDict()

@@ -119,26 +119,48 @@ class VehicleConfig:
 
     def __post_init__(self) -> None:
         if self.downlink not in ("telemetry", "batch"):
-            raise SimulatorParameterError(f"VehicleConfig.downlink = {self.downlink!r}: need 'telemetry' or 'batch'")
-        for name in ("baud", "free_rate_hz", "link_time_scale", "heartbeat_interval_s", "origin_interval_s",
-                     "plan_timeout_s", "progress_interval_s", "mission_item_timeout_s", "spacing_m"):
+            raise SimulatorParameterError(
+                f"VehicleConfig.downlink = {self.downlink!r}: need 'telemetry' or 'batch'"
+            )
+        for name in (
+            "baud",
+            "free_rate_hz",
+            "link_time_scale",
+            "heartbeat_interval_s",
+            "origin_interval_s",
+            "plan_timeout_s",
+            "progress_interval_s",
+            "mission_item_timeout_s",
+            "spacing_m",
+        ):
             if not getattr(self, name) > 0:
-                raise SimulatorParameterError(f"VehicleConfig.{name} = {getattr(self, name)!r}: must be > 0")
+                raise SimulatorParameterError(
+                    f"VehicleConfig.{name} = {getattr(self, name)!r}: must be > 0"
+                )
         if not 1 <= self.free_batch_len <= 255:
             raise SimulatorParameterError(
-                f"VehicleConfig.free_batch_len = {self.free_batch_len!r}: need 1..255")
+                f"VehicleConfig.free_batch_len = {self.free_batch_len!r}: need 1..255"
+            )
         if not self.listen_s >= 0:
-            raise SimulatorParameterError(f"VehicleConfig.listen_s = {self.listen_s!r}: must be >= 0")
+            raise SimulatorParameterError(
+                f"VehicleConfig.listen_s = {self.listen_s!r}: must be >= 0"
+            )
         if not self.queue_frames >= 1:
-            raise SimulatorParameterError(f"VehicleConfig.queue_frames = {self.queue_frames!r}: must be >= 1")
+            raise SimulatorParameterError(
+                f"VehicleConfig.queue_frames = {self.queue_frames!r}: must be >= 1"
+            )
         if not self.std_interval_s >= 0:
-            raise SimulatorParameterError(f"VehicleConfig.std_interval_s = {self.std_interval_s!r}: must be >= 0")
+            raise SimulatorParameterError(
+                f"VehicleConfig.std_interval_s = {self.std_interval_s!r}: must be >= 0"
+            )
         if self.signing_max_lead_s is not None and not self.signing_max_lead_s >= 0:
             raise SimulatorParameterError(
-                f"VehicleConfig.signing_max_lead_s = {self.signing_max_lead_s!r}: must be >= 0 (or None)")
+                f"VehicleConfig.signing_max_lead_s = {self.signing_max_lead_s!r}: must be >= 0 (or None)"
+            )
         if not self.signing_window_s >= 0:
             raise SimulatorParameterError(
-                f"VehicleConfig.signing_window_s = {self.signing_window_s!r}: must be >= 0")
+                f"VehicleConfig.signing_window_s = {self.signing_window_s!r}: must be >= 0"
+            )
 
 
 __all__ = ["VehicleConfig"]

@@ -26,8 +26,15 @@ pytestmark = pytest.mark.e2e
 def _popen(args: list[str]) -> subprocess.Popen:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    return subprocess.Popen(PY + args, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, stdin=subprocess.DEVNULL)
+    return subprocess.Popen(
+        PY + args,
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
 
 
 class _Reader:
@@ -85,8 +92,23 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
     out = tmp_path / "out"
     # 200 simulated s: on a loaded machine the first states may come 90 s in (the boat joins on a
     # wall clock ten times faster), and the lines still come every 10 simulated s after that.
-    proc = _popen(["demo", "--boats", "1", "--speed", "10", "--duration", "200", "--consoles", "0",
-                   "--out", str(out), "--zenoh-port", str(free_tcp_port())])
+    proc = _popen(
+        [
+            "demo",
+            "--boats",
+            "1",
+            "--speed",
+            "10",
+            "--duration",
+            "200",
+            "--consoles",
+            "0",
+            "--out",
+            str(out),
+            "--zenoh-port",
+            str(free_tcp_port()),
+        ]
+    )
     try:
         lines = _Reader(proc).rest(180.0)
         proc.wait(timeout=30)
@@ -101,7 +123,9 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
     assert any(line.startswith("boat 1 (oceano): mission not done") for line in lines), lines
     summary = json.loads((out / "summary.json").read_text())
     # --duration is simulated seconds, and the summary says how many ran.
-    assert summary["ended"] == "time" and 190.0 <= summary["simulated_s"] <= 215.0, summary["simulated_s"]
+    assert summary["ended"] == "time" and 190.0 <= summary["simulated_s"] <= 215.0, summary[
+        "simulated_s"
+    ]
     link = summary["link"]  # in simulated seconds, next to the real radio
     assert link["capacity_bytes_per_s"] == 960.0 and link["baud"] == 9600
     assert 0 < link["throughput_bytes_per_s"] < 960.0
@@ -110,8 +134,21 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
 
 def test_ctrl_c_on_the_demo_still_writes_the_summary(tmp_path: Path) -> None:
     out = tmp_path / "tmp"
-    proc = _popen(["demo", "--boats", "1", "--speed", "10", "--consoles", "0", "--out", str(out),
-                   "--zenoh-port", str(free_tcp_port())])
+    proc = _popen(
+        [
+            "demo",
+            "--boats",
+            "1",
+            "--speed",
+            "10",
+            "--consoles",
+            "0",
+            "--out",
+            str(out),
+            "--zenoh-port",
+            str(free_tcp_port()),
+        ]
+    )
     try:
         reader = _Reader(proc)
         assert reader.wait_for(_progress_line, 60.0), reader.lines
@@ -130,9 +167,25 @@ def test_ctrl_c_on_the_demo_still_writes_the_summary(tmp_path: Path) -> None:
 
 def test_sim_plot_names_the_files_it_wrote(tmp_path: Path) -> None:
     plots = tmp_path / "plots"
-    proc = _popen(["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{free_udp_port()}", "--speed", "20",
-                   "--duration", "20", "--mission", str(bundled_mission_path()), "--plot", str(plots),
-                   "--summary-out", str(tmp_path / "sim.json")])
+    proc = _popen(
+        [
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpout:127.0.0.1:{free_udp_port()}",
+            "--speed",
+            "20",
+            "--duration",
+            "20",
+            "--mission",
+            str(bundled_mission_path()),
+            "--plot",
+            str(plots),
+            "--summary-out",
+            str(tmp_path / "sim.json"),
+        ]
+    )
     try:
         lines = _Reader(proc).rest(90.0)
         proc.wait(timeout=30)
@@ -141,8 +194,12 @@ def test_sim_plot_names_the_files_it_wrote(tmp_path: Path) -> None:
     assert proc.returncode == 0, lines
     files = _written(lines)
     assert tmp_path / "sim.json" in files and any(f.suffix == ".png" for f in files)
-    assert all(f.exists() for f in files) and all(f.parent.parent == plots for f in files if f.suffix == ".png")
-    assert any(line.startswith("  boat 1: mission not done, cross-track RMS") for line in lines), lines
+    assert all(f.exists() for f in files) and all(
+        f.parent.parent == plots for f in files if f.suffix == ".png"
+    )
+    assert any(line.startswith("  boat 1: mission not done, cross-track RMS") for line in lines), (
+        lines
+    )
     (boat,) = json.loads((tmp_path / "sim.json").read_text())["boats"]
     assert boat["mission_complete"] is False and boat["frames_out"] > 0
 
@@ -155,7 +212,9 @@ def test_a_boat_at_the_end_of_a_gcs_path_has_completed_its_mission() -> None:
     core = sim.cores[0]
     core.helm.set_armed(True)
     x = np.arange(0.0, 60.0, 5.0)
-    assert core.helm.follow_window(9, 0, x, np.zeros_like(x), np.full_like(x, 2.0), new=True, last=True)
+    assert core.helm.follow_window(
+        9, 0, x, np.zeros_like(x), np.full_like(x, 2.0), new=True, last=True
+    )
     core.helm.set_mode(core.helm.mode.__class__.AUTO)
     assert core.active is Following.PATH and not mission_complete(core)
     sim.advance_to(sim.t_s + 80.0)

@@ -20,8 +20,15 @@ def test_regenerating_gives_identical_bytes(tmp_path: Path) -> None:
 
 
 def test_common_messages_stay_available() -> None:
-    for name in ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "MISSION_ITEM_INT", "COMMAND_LONG",
-                 "HIGH_LATENCY2", "SCALED_IMU"):
+    for name in (
+        "HEARTBEAT",
+        "GLOBAL_POSITION_INT",
+        "ATTITUDE",
+        "MISSION_ITEM_INT",
+        "COMMAND_LONG",
+        "HIGH_LATENCY2",
+        "SCALED_IMU",
+    ):
         assert hasattr(mav, f"MAVLINK_MSG_ID_{name}")
     assert len(mav.mavlink_map) > 200
 
@@ -33,7 +40,9 @@ def test_ids_collide_with_no_dialect_pymavlink_ships() -> None:
     ours = {int(m) for m in re.findall(r'<message id="(\d+)"', generate.XML_PATH.read_text())}
     assert ours == set(OCEANO_MESSAGE_IDS)
     for xml in xmls:
-        theirs = {int(m) for m in re.findall(r'<message id="(\d+)"', xml.read_text(errors="replace"))}
+        theirs = {
+            int(m) for m in re.findall(r'<message id="(\d+)"', xml.read_text(errors="replace"))
+        }
         if xml.name in ("common.xml", "all.xml"):
             assert not ours & theirs, xml.name
         else:

@@ -6,9 +6,10 @@ import os
 import stat
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.signing import (
     SIGNING_EPOCH_UNIX_S,
     SignatureVerifier,
@@ -29,7 +30,9 @@ OTHER = bytes(range(100, 132))
 
 
 def _arm(target: int = 1):
-    return mav.MAVLink_command_long_message(target, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    return mav.MAVLink_command_long_message(
+        target, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+    )
 
 
 def _fixed_clock(t: float):
@@ -104,14 +107,23 @@ def test_keys_cli_rotate_keeps_the_previous_key_owner_only_until_retired(tmp_pat
     assert main(["keys", "rotate", str(path)]) == 0
     new, prev = load_key(path), load_key(tmp_path / "fleet.key.prev")
     assert new != old and prev == old
-    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in tmp_path.iterdir()} == {"fleet.key": 0o600,
-                                                                                    "fleet.key.prev": 0o600}
+    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in tmp_path.iterdir()} == {
+        "fleet.key": 0o600,
+        "fleet.key.prev": 0o600,
+    }
     capsys.readouterr()
-    assert main(["keys", "rotate", str(path)]) == 1  # a second rotation would drop a key still in use
+    assert (
+        main(["keys", "rotate", str(path)]) == 1
+    )  # a second rotation would drop a key still in use
     assert "retire the previous key first" in capsys.readouterr().err and load_key(path) == new
     assert main(["keys", "show", str(path)]) == 0
     out = capsys.readouterr().out
-    assert fingerprint(new) in out and fingerprint(old) in out and old.hex() not in out and new.hex() not in out
+    assert (
+        fingerprint(new) in out
+        and fingerprint(old) in out
+        and old.hex() not in out
+        and new.hex() not in out
+    )
     assert main(["keys", "retire", str(path)]) == 0
     assert [p.name for p in tmp_path.iterdir()] == ["fleet.key"] and load_key(path) == new
     assert main(["keys", "retire", str(path)]) == 0
@@ -137,8 +149,11 @@ def test_encoder_signature_matches_the_spec_and_pymavlink() -> None:
 
 
 def test_encoder_timestamps_strictly_increase_within_a_tick_and_if_the_clock_steps_back() -> None:
-    times = iter([SIGNING_EPOCH_UNIX_S + 50.0] * 20 + [SIGNING_EPOCH_UNIX_S + 10.0] * 5
-                 + [SIGNING_EPOCH_UNIX_S + 60.0])
+    times = iter(
+        [SIGNING_EPOCH_UNIX_S + 50.0] * 20
+        + [SIGNING_EPOCH_UNIX_S + 10.0] * 5
+        + [SIGNING_EPOCH_UNIX_S + 60.0]
+    )
     enc = Encoder(255, 190, signing_key=KEY, clock=lambda: next(times))
     ts = [signature_fields(enc.encode(_arm()))[1] for _ in range(26)]
     assert all(b > a for a, b in zip(ts, ts[1:]))
@@ -164,10 +179,20 @@ def test_verifier_verdicts() -> None:
     tampered = bytearray(good.encode(_arm()))
     tampered[-7] ^= 0x01  # the timestamp is signed: a replay with a new timestamp fails
     assert judge(bytes(tampered)) is Verdict.BAD_SIGNATURE
-    assert v.counts == {"signed": 2, "unsigned_accepted": 0, "unsigned": 1, "bad_signature": 2, "replay": 1,
-                        "future": 0}
-    assert SignatureVerifier(KEY, accept_unsigned=True).check(plain.encode(_arm()), 255, 190, 76, False) \
+    assert v.counts == {
+        "signed": 2,
+        "unsigned_accepted": 0,
+        "unsigned": 1,
+        "bad_signature": 2,
+        "replay": 1,
+        "future": 0,
+    }
+    assert (
+        SignatureVerifier(KEY, accept_unsigned=True).check(
+            plain.encode(_arm()), 255, 190, 76, False
+        )
         is Verdict.UNSIGNED_ACCEPTED
+    )
 
 
 def test_new_stream_must_start_within_the_window_of_the_newest() -> None:
@@ -209,17 +234,33 @@ def test_per_source_keys() -> None:
 def test_parser_with_verifier_rejects_whole_frames_and_counts_them() -> None:
     good = Encoder(255, 190, signing_key=KEY)
     g1 = good.encode(_arm())
-    stream = [b"\x00junk", g1, Encoder(255, 190).encode(_arm()), Encoder(255, 190, signing_key=OTHER).encode(_arm()),
-              g1, good.encode(_arm())]
+    stream = [
+        b"\x00junk",
+        g1,
+        Encoder(255, 190).encode(_arm()),
+        Encoder(255, 190, signing_key=OTHER).encode(_arm()),
+        g1,
+        good.encode(_arm()),
+    ]
     parser = FrameParser(verifier=SignatureVerifier(KEY))
     events = parser.feed(b"".join(stream))
     kinds = [e.kind if isinstance(e, BadFrame) else "frame" for e in events]
-    assert kinds == [BadKind.GARBAGE, "frame", BadKind.UNSIGNED, BadKind.BAD_SIGNATURE, BadKind.REPLAY, "frame"]
+    assert kinds == [
+        BadKind.GARBAGE,
+        "frame",
+        BadKind.UNSIGNED,
+        BadKind.BAD_SIGNATURE,
+        BadKind.REPLAY,
+        "frame",
+    ]
     frames = [e for e in events if isinstance(e, Frame)]
     assert all(f.signed and f.authenticated for f in frames)
     rejected = [e for e in events if isinstance(e, BadFrame) and e.kind is not BadKind.GARBAGE]
-    assert [(e.nbytes, e.sysid, e.msgid) for e in rejected] == [(len(stream[2]), 255, 76), (len(stream[3]), 255, 76),
-                                                                (len(g1), 255, 76)]
+    assert [(e.nbytes, e.sysid, e.msgid) for e in rejected] == [
+        (len(stream[2]), 255, 76),
+        (len(stream[3]), 255, 76),
+        (len(g1), 255, 76),
+    ]
     s = parser.stats
     assert (s.unsigned, s.bad_signature, s.replay, s.rejected, s.bad_frames) == (1, 1, 1, 3, 0)
     assert s.bytes_in == s.bytes_good + s.bytes_discarded + parser.pending
@@ -233,8 +274,11 @@ def test_parser_without_verifier_is_unchanged() -> None:
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.sampled_from(["good", "plain", "other", "replay", "noise", "cut"]), max_size=12),
-       st.binary(max_size=40), st.integers(1, 64))
+@given(
+    st.lists(st.sampled_from(["good", "plain", "other", "replay", "noise", "cut"]), max_size=12),
+    st.binary(max_size=40),
+    st.integers(1, 64),
+)
 def test_parser_with_verifier_never_raises_and_accounts_every_byte(plan, noise, chunk) -> None:
     good = Encoder(255, 190, signing_key=KEY)
     other = Encoder(255, 190, signing_key=OTHER)
@@ -258,7 +302,7 @@ def test_parser_with_verifier_never_raises_and_accounts_every_byte(plan, noise, 
     data = b"".join(parts)
     parser = FrameParser(verifier=SignatureVerifier(KEY))
     for i in range(0, len(data), chunk):
-        parser.feed(data[i:i + chunk])
+        parser.feed(data[i : i + chunk])
     parser.flush()
     s = parser.stats
     assert s.bytes_in == len(data) == s.bytes_good + s.bytes_discarded + parser.pending
@@ -292,7 +336,9 @@ def _judge(v: SignatureVerifier, raw: bytes) -> Verdict:
     return v.check(raw, raw[5], raw[6], int.from_bytes(raw[7:10], "little"), True)
 
 
-def test_a_key_holder_dating_a_frame_every_9_5_s_by_9_9_s_ahead_costs_the_genuine_sender_nothing() -> None:
+def test_a_key_holder_dating_a_frame_every_9_5_s_by_9_9_s_ahead_costs_the_genuine_sender_nothing() -> (
+    None
+):
     """The issue's lock-out: with max_lead_s = 10, today's verifier let one frame dated +9.9 s
     refuse the genuine sender for 9.9 s of every 9.5 s. Now the stream moves only to the clock."""
     now = [1_800_000_000.0]
@@ -332,7 +378,9 @@ def test_a_stream_remembers_a_bounded_number_of_frames_ahead() -> None:
     v = SignatureVerifier(KEY, clock=lambda: now[0], max_lead_s=10.0)
     flood = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0] + 5.0)
     verdicts = [_judge(v, flood.encode(_arm())) for _ in range(MAX_AHEAD_FRAMES + 10)]
-    assert verdicts.count(Verdict.SIGNED) == MAX_AHEAD_FRAMES and verdicts.count(Verdict.FUTURE) == 10
+    assert (
+        verdicts.count(Verdict.SIGNED) == MAX_AHEAD_FRAMES and verdicts.count(Verdict.FUTURE) == 10
+    )
     assert v.counts["future"] == 10
     genuine = Encoder(1, 1, signing_key=KEY, clock=lambda: now[0])
     now[0] += 0.1

@@ -7,7 +7,7 @@ import random
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.messages import Valid, VesselSample
 from dialect.signing import SignatureVerifier
 from dialect.stream import BadFrame, BadKind, Encoder, Frame, FrameParser
@@ -21,8 +21,22 @@ def _frames(n: int, seed: int = 0) -> list[bytes]:
         if k % 3 == 2:
             out.append(enc.encode(mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3)))
         else:
-            out.append(enc.encode(VesselSample(1000 * k, rng.uniform(-100, 100), rng.uniform(-100, 100), 1.0, 0.5,
-                                               0.0, 0.1, 0.5, 0.01, valid=Valid.ALL)))
+            out.append(
+                enc.encode(
+                    VesselSample(
+                        1000 * k,
+                        rng.uniform(-100, 100),
+                        rng.uniform(-100, 100),
+                        1.0,
+                        0.5,
+                        0.0,
+                        0.1,
+                        0.5,
+                        0.01,
+                        valid=Valid.ALL,
+                    )
+                )
+            )
     return out
 
 
@@ -43,7 +57,7 @@ def test_good_frames_survive_garbage_in_any_chunking(garbage: list[bytes], chunk
     p = FrameParser()
     events = []
     for i in range(0, len(stream), chunk):
-        events += p.feed(stream[i:i + chunk])
+        events += p.feed(stream[i : i + chunk])
         assert _accounted(p)
     events += p.flush()
     got = _good(events)
@@ -55,7 +69,9 @@ def test_good_frames_survive_garbage_in_any_chunking(garbage: list[bytes], chunk
 
 def test_false_start_marker_with_long_length_hides_nothing_in_a_datagram() -> None:
     frames = _frames(2)
-    fake = bytes([0xFD, 250, 0, 0, 0, 1, 1, 0xF0, 0xD2, 0x00])  # OCEANO_SAMPLE header claiming 250 bytes
+    fake = bytes(
+        [0xFD, 250, 0, 0, 0, 1, 1, 0xF0, 0xD2, 0x00]
+    )  # OCEANO_SAMPLE header claiming 250 bytes
     p = FrameParser(datagram=True)
     events = p.feed(fake + frames[0] + frames[1])
     assert _good(events) == frames
@@ -80,7 +96,9 @@ def test_bit_errors_are_crc_failures_and_the_next_frame_is_kept() -> None:
     assert got == [f for k, f in enumerate(frames) if k not in corrupted]
     bad = [e for e in events if isinstance(e, BadFrame) and e.kind is not BadKind.GARBAGE]
     assert len(bad) >= len(corrupted)
-    assert p.stats.crc + p.stats.bad_flags + p.stats.unknown_id + p.stats.truncated >= len(corrupted)
+    assert p.stats.crc + p.stats.bad_flags + p.stats.unknown_id + p.stats.truncated >= len(
+        corrupted
+    )
     assert _accounted(p)
 
 
@@ -121,13 +139,18 @@ def test_stream_mode_waits_for_the_rest() -> None:
 
 
 def test_signed_frames_and_mavlink1_frames_parse() -> None:
-    signed = Encoder(4, 1, signing_key=bytes(32)).encode(mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3))
+    signed = Encoder(4, 1, signing_key=bytes(32)).encode(
+        mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3)
+    )
     m1 = mav.MAVLink(None, 5, 1)
     v1 = bytes(mav.MAVLink_heartbeat_message(11, 3, 0, 4, 3, 3).pack(m1, force_mavlink1=True))
     assert v1[0] == 0xFE
     events = FrameParser().feed(b"\x01" + signed + v1)
     frames = [e for e in events if isinstance(e, Frame)]
-    assert [(f.sysid, f.signed, len(f.raw)) for f in frames] == [(4, True, len(signed)), (5, False, len(v1))]
+    assert [(f.sysid, f.signed, len(f.raw)) for f in frames] == [
+        (4, True, len(signed)),
+        (5, False, len(v1)),
+    ]
 
 
 @settings(max_examples=300, deadline=None)
@@ -146,10 +169,12 @@ _MAX_DATAGRAM = 65_507  # the largest UDP payload over IPv4
 def _flood_shapes() -> dict[str, bytes]:
     """The datagrams that cost most per byte: every byte or every tenth a candidate frame."""
     rng = random.Random(5)
-    sample = bytes([0xFD, 255 - 0x40, 0, 0, 0, 1, 1, 0xF0, 0xD2, 0x00])  # a header that passes the cheap checks
+    sample = bytes(
+        [0xFD, 255 - 0x40, 0, 0, 0, 1, 1, 0xF0, 0xD2, 0x00]
+    )  # a header that passes the cheap checks
     return {
         "random": bytes(rng.randrange(256) for _ in range(_MAX_DATAGRAM)),
-        "all_fd": b"\xFD" * _MAX_DATAGRAM,
+        "all_fd": b"\xfd" * _MAX_DATAGRAM,
         "fd_header": (sample * (_MAX_DATAGRAM // len(sample) + 1))[:_MAX_DATAGRAM],
         "valid": b"".join(_frames(3000))[:_MAX_DATAGRAM],
     }
@@ -183,7 +208,7 @@ def test_a_frame_flood_stops_at_max_frames_and_keeps_the_first_ones() -> None:
 def test_a_good_frame_first_does_not_disarm_the_bound() -> None:
     frame = _frames(1)[0]
     p = FrameParser(datagram=True, max_rejects=16)
-    events = p.feed(frame + b"\xFD" * 10_000 + frame)
+    events = p.feed(frame + b"\xfd" * 10_000 + frame)
     assert _good(events) == [frame]  # the frame behind the flood is dropped with it
     assert p.stats.bad_flags == 16 and p.stats.flood == 1 and _accounted(p)
 
@@ -202,15 +227,27 @@ def test_genuine_datagrams_with_bit_errors_stay_under_the_bound() -> None:
 def test_stream_mode_is_not_bounded() -> None:
     p = FrameParser(max_rejects=4)
     frame = _frames(1)[0]
-    events = p.feed(b"\xFD" * 100 + frame) + p.flush()
+    events = p.feed(b"\xfd" * 100 + frame) + p.flush()
     assert _good(events) == [frame] and p.stats.flood == 0 and _accounted(p)
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.one_of(st.binary(max_size=60), st.sampled_from(_frames(8)),
-                          st.just(b"\xFD" * 20), st.just(b"\xFE" * 20)), max_size=30),
-       st.integers(1, 12), st.integers(1, 6))
-def test_bounded_datagrams_account_for_every_byte(parts: list[bytes], max_rejects: int, max_frames: int) -> None:
+@given(
+    st.lists(
+        st.one_of(
+            st.binary(max_size=60),
+            st.sampled_from(_frames(8)),
+            st.just(b"\xfd" * 20),
+            st.just(b"\xfe" * 20),
+        ),
+        max_size=30,
+    ),
+    st.integers(1, 12),
+    st.integers(1, 6),
+)
+def test_bounded_datagrams_account_for_every_byte(
+    parts: list[bytes], max_rejects: int, max_frames: int
+) -> None:
     p = FrameParser(datagram=True, max_rejects=max_rejects, max_frames=max_frames)
     data = b"".join(parts)
     events = p.feed(data)
@@ -234,7 +271,10 @@ FLEET_KEY, WRONG_KEY = bytes(range(32)), bytes(range(100, 132))
 
 def _signed(n: int, key: bytes, sysid: int = 3) -> list[bytes]:
     enc = Encoder(sysid, 1, signing_key=key)
-    return [enc.encode(VesselSample(1000 * k, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL)) for k in range(n)]
+    return [
+        enc.encode(VesselSample(1000 * k, 1.0, 2.0, 0.5, 0.1, 0.0, 0.0, 0.3, 0.01, Valid.ALL))
+        for k in range(n)
+    ]
 
 
 def _checks(v: SignatureVerifier) -> int:
@@ -251,11 +291,15 @@ def test_a_datagram_of_wrong_key_frames_costs_a_few_checks_and_keeps_the_genuine
     assert _good(events) == [genuine[0]]  # the one before the budget ran out is kept
     assert _checks(v) == 1 + 3 and p.stats.bad_signature == 3  # not 256
     assert p.stats.flood == p.stats.flood_refused == 1 and _accounted(p)
-    assert events[-1].kind is BadKind.FLOOD and events[-1].nbytes == sum(map(len, flood[3:])) + len(genuine[1])
+    assert events[-1].kind is BadKind.FLOOD and events[-1].nbytes == sum(map(len, flood[3:])) + len(
+        genuine[1]
+    )
     assert _good(p.feed(genuine[2])) == [genuine[2]]  # the next datagram is judged afresh
 
 
-def test_a_source_that_keeps_sending_refused_frames_gets_one_check_a_datagram_and_its_good_frames_pass() -> None:
+def test_a_source_that_keeps_sending_refused_frames_gets_one_check_a_datagram_and_its_good_frames_pass() -> (
+    None
+):
     v = SignatureVerifier(FLEET_KEY)
     p = FrameParser(datagram=True, verifier=v, refused_per_s=10.0, refused_burst=30.0)
     radio, other = ("127.0.0.1", 14550), ("127.0.0.1", 14551)
@@ -293,8 +337,15 @@ def test_buckets_are_bounded_and_a_forgotten_source_starts_full() -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.sampled_from(_signed(4, FLEET_KEY, sysid=5) + _signed(4, WRONG_KEY) + [b"\xFD" * 7, b"x"]),
-                max_size=40), st.integers(1, 5))
+@given(
+    st.lists(
+        st.sampled_from(
+            _signed(4, FLEET_KEY, sysid=5) + _signed(4, WRONG_KEY) + [b"\xfd" * 7, b"x"]
+        ),
+        max_size=40,
+    ),
+    st.integers(1, 5),
+)
 def test_refusal_budgets_account_for_every_byte(parts: list[bytes], max_refused: int) -> None:
     v = SignatureVerifier(FLEET_KEY, replay_window_s=1e6)
     p = FrameParser(datagram=True, verifier=v, max_refused=max_refused, refused_burst=2.0)

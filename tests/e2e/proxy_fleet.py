@@ -39,26 +39,80 @@ class ProxyFleet:
 
 
 @contextlib.contextmanager
-def proxy_fleet(out: Path, boats: int = 2, speed: float = SPEED, signing: bool = False,
-                loss: float = 0.0) -> Iterator[ProxyFleet]:
+def proxy_fleet(
+    out: Path, boats: int = 2, speed: float = SPEED, signing: bool = False, loss: float = 0.0
+) -> Iterator[ProxyFleet]:
     gcs_port, boats_port, proxy_port = free_udp_port(), free_udp_port(), free_udp_port()
     gcs_keys, sim_keys, keys = [], [], {}
     if signing:
-        keys = {"fleet_key": create_key_file(out / "fleet.key"),
-                "operators_key": create_key_file(out / "operators.key")}
-        gcs_keys = ["--signing-key", str(out / "fleet.key"), "--mavlink-out-key", str(out / "operators.key")]
+        keys = {
+            "fleet_key": create_key_file(out / "fleet.key"),
+            "operators_key": create_key_file(out / "operators.key"),
+        }
+        gcs_keys = [
+            "--signing-key",
+            str(out / "fleet.key"),
+            "--mavlink-out-key",
+            str(out / "operators.key"),
+        ]
         sim_keys = ["--signing-key", str(out / "fleet.key"), "--sign-telemetry"]
     procs = Processes(out)
     try:
-        procs.start("gcs", PY + ["gcs", "--link", f"udpin:127.0.0.1:{gcs_port}", "--no-zenoh",
-                                 "--mavlink-out", f"udpin:127.0.0.1:{proxy_port}", "--tlog", str(out / "gcs.tlog"),
-                                 "--states-out", str(out / "states.jsonl"), "--summary-out",
-                                 str(out / "gcs-summary.json"), "--time-scale", str(speed), "-v", *gcs_keys])
-        procs.start("link", PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                                  f"udpout:127.0.0.1:{gcs_port}", "--speed", str(speed), "--loss", str(loss),
-                                  "--seed", "1"])
-        procs.start("sim", PY + ["sim", "--boats", str(boats), "--gcs", f"udpout:127.0.0.1:{boats_port}",
-                                 "--speed", str(speed), "--gcs-timeout", "60", *sim_keys])
+        procs.start(
+            "gcs",
+            PY
+            + [
+                "gcs",
+                "--link",
+                f"udpin:127.0.0.1:{gcs_port}",
+                "--no-zenoh",
+                "--mavlink-out",
+                f"udpin:127.0.0.1:{proxy_port}",
+                "--tlog",
+                str(out / "gcs.tlog"),
+                "--states-out",
+                str(out / "states.jsonl"),
+                "--summary-out",
+                str(out / "gcs-summary.json"),
+                "--time-scale",
+                str(speed),
+                "-v",
+                *gcs_keys,
+            ],
+        )
+        procs.start(
+            "link",
+            PY
+            + [
+                "link",
+                "--boats-side",
+                f"udpin:127.0.0.1:{boats_port}",
+                "--gcs-side",
+                f"udpout:127.0.0.1:{gcs_port}",
+                "--speed",
+                str(speed),
+                "--loss",
+                str(loss),
+                "--seed",
+                "1",
+            ],
+        )
+        procs.start(
+            "sim",
+            PY
+            + [
+                "sim",
+                "--boats",
+                str(boats),
+                "--gcs",
+                f"udpout:127.0.0.1:{boats_port}",
+                "--speed",
+                str(speed),
+                "--gcs-timeout",
+                "60",
+                *sim_keys,
+            ],
+        )
         yield ProxyFleet(proxy_port, out, procs, **keys)
     finally:
         procs.stop_all()

@@ -13,12 +13,12 @@ import math
 
 import pytest
 
-from dialect._generated import oceano as mav
-from tests.procs import mavlink_listener
+import dialect as mav
+from gcs.config import GcsConfig
 from gcs.demo import DemoConfig, free_tcp_port, run_demo
 from gcs.replay import replay_states
 from gcs.service import core_config
-from gcs.config import GcsConfig
+from tests.procs import mavlink_listener
 
 pytestmark = pytest.mark.e2e
 
@@ -27,8 +27,16 @@ pytestmark = pytest.mark.e2e
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
     with mavlink_listener() as (port, seen):
-        cfg = DemoConfig(boats=3, loss=0.05, speed=10.0, duration_s=900.0, out=out, consoles=3,
-                         zenoh_port=free_tcp_port(), mavlink_out_port=port)
+        cfg = DemoConfig(
+            boats=3,
+            loss=0.05,
+            speed=10.0,
+            duration_s=900.0,
+            out=out,
+            consoles=3,
+            zenoh_port=free_tcp_port(),
+            mavlink_out_port=port,
+        )
         summary = run_demo(cfg, log=lambda m: None)
     return cfg, summary, seen
 
@@ -58,16 +66,22 @@ def test_every_console_receives_every_boat_at_90_percent(demo) -> None:
 
 def test_a_late_console_gets_every_boats_latest_state_at_once(demo) -> None:
     cfg, _, _ = demo
-    lines = [json.loads(line) for line in (cfg.out / "late_console.txt").read_text().splitlines()
-             if line.startswith("{")]
+    lines = [
+        json.loads(line)
+        for line in (cfg.out / "late_console.txt").read_text().splitlines()
+        if line.startswith("{")
+    ]
     keys = {rec["key"] for rec in lines if rec.get("key", "").endswith("/state")}
     assert keys == {f"oceano/demo/vessel/{s}/state" for s in (1, 2, 3)}
 
 
 def test_mavlink_out_shows_one_system_per_boat_at_the_fused_position(demo) -> None:
     cfg, _, seen = demo
-    boats = {s for s, msgs in seen.items() if any(m.get_type() == "HEARTBEAT" and m.type == mav.MAV_TYPE_SURFACE_BOAT
-                                                   for m in msgs)}
+    boats = {
+        s
+        for s, msgs in seen.items()
+        if any(m.get_type() == "HEARTBEAT" and m.type == mav.MAV_TYPE_SURFACE_BOAT for m in msgs)
+    }
     assert boats == {1, 2, 3}
     states = {}
     for line in (cfg.out / "states.jsonl").read_text().splitlines():

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point
 
-from dialect._generated import oceano as mav
+import dialect as mav
 from dialect.stream import Frame, FrameParser
 from gcs.tlog import read_tlog
 from planner import GeoOrigin, to_geodetic
@@ -37,7 +37,9 @@ def _wpl(path: Path) -> list[tuple[float, float]]:
     pts = [(ORIGIN.lat_deg, ORIGIN.lon_deg)] + [(float(a), float(b)) for a, b in zip(lat, lon)]
     lines = ["QGC WPL 110"]
     for k, (a, b) in enumerate(pts):
-        lines.append(f"{k}\t{int(k == 0)}\t{0 if k == 0 else 3}\t16\t0\t0\t0\t0\t{a:.7f}\t{b:.7f}\t0\t1")
+        lines.append(
+            f"{k}\t{int(k == 0)}\t{0 if k == 0 else 3}\t16\t0\t0\t0\t0\t{a:.7f}\t{b:.7f}\t0\t1"
+        )
     path.write_text("\n".join(lines) + "\n")
     return pts
 
@@ -80,8 +82,9 @@ def session(tmp_path_factory):
             mp.send("arm throttle")
             mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED")
             mp.expect(r"waypoint 3", 60)
-            steps["finished"] = _wait_for(out, lambda p: p.get("mission", {}).get("path_id") == 1
-                                          and p["mission"]["finished"])
+            steps["finished"] = _wait_for(
+                out, lambda p: p.get("mission", {}).get("path_id") == 1 and p["mission"]["finished"]
+            )
             mp.send("wp list")
             mp.expect(r"Saved 4 waypoints")
             steps["before_hold"] = len(mp.lines)
@@ -128,12 +131,18 @@ def test_the_uploaded_mission_is_sailed_along_the_planned_path(session) -> None:
     for wp in WAYPOINTS_M:
         assert line.distance(Point(*wp)) < 4.0, wp
     assert line.distance(Point(*WAYPOINTS_M[-1])) < 0.5
-    track = [p for p in session["states"] if p["schema"] == "oceano.state/1" and p["sysid"] == 2
-             and p.get("mission", {}).get("path_id") == 1 and 0 < p["mission"]["current_index"]
-             and not p["mission"]["finished"]]
+    track = [
+        p
+        for p in session["states"]
+        if p["schema"] == "oceano.state/1"
+        and p["sysid"] == 2
+        and p.get("mission", {}).get("path_id") == 1
+        and p["mission"]["current_index"] > 0
+        and not p["mission"]["finished"]
+    ]
     assert len(track) > 20
     xt = np.array([line.distance(Point(p["x_m"], p["y_m"])) for p in track])
-    assert np.sqrt(np.mean(xt ** 2)) < 1.5, xt.max()
+    assert np.sqrt(np.mean(xt**2)) < 1.5, xt.max()
 
 
 def test_wp_list_returns_the_files_waypoints(session) -> None:
@@ -144,18 +153,30 @@ def test_wp_list_returns_the_files_waypoints(session) -> None:
 
 
 def test_mode_hold_is_acked_after_the_boat_confirmed_it(session) -> None:
-    after = session["text"].splitlines()[session["before_hold"]:]
+    after = session["text"].splitlines()[session["before_hold"] :]
     acks = [line for line in after if "DO_SET_MODE" in line]
     assert acks and "ACCEPTED" in acks[0]  # the first answer MAVProxy had was the boat's
     # The boat's own COMMAND_ACK (DO_SET_MODE, ACCEPTED) came back over the radio: it is in the tlog.
     parser = FrameParser(datagram=True)
-    frames = [e for _, raw in read_tlog(session["tlog"]) for e in parser.feed(raw) if isinstance(e, Frame)]
-    boat = [f.message for f in frames if f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK and f.sysid == 2
-            and f.message.command == mav.MAV_CMD_DO_SET_MODE]
+    frames = [
+        e for _, raw in read_tlog(session["tlog"]) for e in parser.feed(raw) if isinstance(e, Frame)
+    ]
+    boat = [
+        f.message
+        for f in frames
+        if f.msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK
+        and f.sysid == 2
+        and f.message.command == mav.MAV_CMD_DO_SET_MODE
+    ]
     assert sum(m.result == mav.MAV_RESULT_ACCEPTED for m in boat) >= 2  # AUTO, then HOLD
     # The tlog holds both directions: the GCS's own mode command to the boat is there too.
-    sent = [f.message for f in frames if f.sysid == 255 and f.msgid == mav.MAVLINK_MSG_ID_COMMAND_LONG]
-    assert any(m.command == mav.MAV_CMD_DO_SET_MODE and m.param2 == 4 and m.target_system == 2 for m in sent)
+    sent = [
+        f.message for f in frames if f.sysid == 255 and f.msgid == mav.MAVLINK_MSG_ID_COMMAND_LONG
+    ]
+    assert any(
+        m.command == mav.MAV_CMD_DO_SET_MODE and m.param2 == 4 and m.target_system == 2
+        for m in sent
+    )
     assert session["held"]["mode"] == "HOLD"
 
 

@@ -41,25 +41,71 @@ def test_gcs_link_and_sim_at_speed_5_complete_a_mission(tmp_path: Path) -> None:
     states, link_json = tmp_path / "states.jsonl", tmp_path / "link.json"
     logs = {name: open(tmp_path / f"{name}.log", "w") for name in ("gcs", "link", "sim")}
     procs = {
-        "gcs": subprocess.Popen(PY + ["gcs", "--link", f"udpin:127.0.0.1:{gcs_port}", "--zenoh-listen",
-                                      f"tcp/127.0.0.1:{free_tcp_port()}", "--states-out", str(states),
-                                      "--time-scale", str(SPEED), "--mission", f"1:{mission}", "-v"],
-                                stdout=logs["gcs"], stderr=subprocess.STDOUT),
-        "link": subprocess.Popen(PY + ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
-                                       f"udpout:127.0.0.1:{gcs_port}", "--loss", "0.05", "--seed", "3",
-                                       "--speed", str(SPEED), "--stats-json", str(link_json)],
-                                 stdout=logs["link"], stderr=subprocess.STDOUT),
+        "gcs": subprocess.Popen(
+            PY
+            + [
+                "gcs",
+                "--link",
+                f"udpin:127.0.0.1:{gcs_port}",
+                "--zenoh-listen",
+                f"tcp/127.0.0.1:{free_tcp_port()}",
+                "--states-out",
+                str(states),
+                "--time-scale",
+                str(SPEED),
+                "--mission",
+                f"1:{mission}",
+                "-v",
+            ],
+            stdout=logs["gcs"],
+            stderr=subprocess.STDOUT,
+        ),
+        "link": subprocess.Popen(
+            PY
+            + [
+                "link",
+                "--boats-side",
+                f"udpin:127.0.0.1:{boats_port}",
+                "--gcs-side",
+                f"udpout:127.0.0.1:{gcs_port}",
+                "--loss",
+                "0.05",
+                "--seed",
+                "3",
+                "--speed",
+                str(SPEED),
+                "--stats-json",
+                str(link_json),
+            ],
+            stdout=logs["link"],
+            stderr=subprocess.STDOUT,
+        ),
     }
     time.sleep(0.5)  # the relay binds before the boat talks
-    procs["sim"] = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{boats_port}",
-                                          "--speed", str(SPEED), "--gcs-timeout", str(6 * SPEED)],
-                                    stdout=logs["sim"], stderr=subprocess.STDOUT)
+    procs["sim"] = subprocess.Popen(
+        PY
+        + [
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"udpout:127.0.0.1:{boats_port}",
+            "--speed",
+            str(SPEED),
+            "--gcs-timeout",
+            str(6 * SPEED),
+        ],
+        stdout=logs["sim"],
+        stderr=subprocess.STDOUT,
+    )
     try:
         end = time.monotonic() + 120.0
         finished = False
         while time.monotonic() < end and not finished:
             for name, p in procs.items():
-                assert p.poll() is None, f"{name} exited with {p.returncode}: {(tmp_path / f'{name}.log').read_text()[-2000:]}"
+                assert p.poll() is None, (
+                    f"{name} exited with {p.returncode}: {(tmp_path / f'{name}.log').read_text()[-2000:]}"
+                )
             s = _last_state(states)
             finished = bool(s) and bool(s.get("mission", {}).get("finished"))
             time.sleep(0.2)

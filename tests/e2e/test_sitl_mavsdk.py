@@ -16,7 +16,6 @@ import pytest
 
 from tests.procs import first_value, free_udp_port, sim_process
 
-
 ORIGIN = (57.0525, 9.9270)
 
 
@@ -27,7 +26,7 @@ def _offset(north_m: float, east_m: float) -> tuple[int, int]:
 
 
 async def _drive(port: int) -> dict:
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, Vehicle, Autopilot
+    from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk, Vehicle
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
     from mavsdk.asyncio.plugins.mission_raw import MissionItem, MissionRawAsync
@@ -46,7 +45,9 @@ async def _drive(port: int) -> dict:
         hb = await first_value(direct.subscribe_message("HEARTBEAT"), lambda m: m.system_id == 1)
         out["heartbeat"] = json.loads(hb.fields_json)
         telemetry = TelemetryAsync(system)
-        position = await first_value(telemetry.subscribe_position(), lambda p: abs(p.latitude_deg) > 1.0)
+        position = await first_value(
+            telemetry.subscribe_position(), lambda p: abs(p.latitude_deg) > 1.0
+        )
         out["position"] = (position.latitude_deg, position.longitude_deg)
         heading = await first_value(telemetry.subscribe_heading())
         out["heading_deg"] = heading.heading_deg
@@ -56,8 +57,23 @@ async def _drive(port: int) -> dict:
         items = []
         for seq, (n, e) in enumerate(legs):
             x, y = _offset(n, e)
-            items.append(MissionItem(seq, 6 if seq else 0, 16, 1 if seq == 1 else 0, 1, 0.0, 2.0, 0.0,
-                                     float("nan"), x, y, 0.0, 0))
+            items.append(
+                MissionItem(
+                    seq,
+                    6 if seq else 0,
+                    16,
+                    1 if seq == 1 else 0,
+                    1,
+                    0.0,
+                    2.0,
+                    0.0,
+                    float("nan"),
+                    x,
+                    y,
+                    0.0,
+                    0,
+                )
+            )
         mission = MissionRawAsync(system)
         await mission.upload_mission(items)
         downloaded = await mission.download_mission()
@@ -78,8 +94,11 @@ async def _drive(port: int) -> dict:
             await action.arm()
             out["armed"] = await first_value(telemetry.subscribe_armed(), lambda a: a)
             await mission.start_mission()
-            progress = await first_value(mission.subscribe_mission_progress(),
-                                    lambda p: p.total > 0 and p.current >= p.total, timeout_s=60.0)
+            progress = await first_value(
+                mission.subscribe_mission_progress(),
+                lambda p: p.total > 0 and p.current >= p.total,
+                timeout_s=60.0,
+            )
             out["progress"] = (progress.current, progress.total)
             deadline = time.monotonic() + 10.0
             while len(reached) < len(legs) - 1 and time.monotonic() < deadline:
@@ -95,9 +114,18 @@ async def _drive(port: int) -> dict:
 @pytest.mark.timeout(120)
 def test_mavsdk_flies_a_raw_mission_on_the_sitl_boat():
     port = free_udp_port()
-    with sim_process("--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                     "--origin", f"{ORIGIN[0]},{ORIGIN[1]}",
-                     "--gcs-timeout", "60") as proc:  # MAVSDK beats at 1 Hz of wall time
+    with sim_process(
+        "--boats",
+        "1",
+        "--gcs",
+        f"udpout:127.0.0.1:{port}",
+        "--speed",
+        "10",
+        "--origin",
+        f"{ORIGIN[0]},{ORIGIN[1]}",
+        "--gcs-timeout",
+        "60",
+    ) as proc:  # MAVSDK beats at 1 Hz of wall time
         out = asyncio.run(_drive(port))
         assert proc.poll() is None, proc.stderr.read()
     assert out["sysid"] == 1

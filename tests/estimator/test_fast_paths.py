@@ -31,7 +31,9 @@ def test_selector_H_equals_generic_matmul_path(seed, gain, masked):
 
 def test_wrap_angle_fast_path_matches_formula():
     rng = np.random.default_rng(5)
-    a = np.concatenate([rng.uniform(-3.1, 3.1, 500), rng.uniform(-50, 50, 500), [np.pi, -np.pi, 0.0]])
+    a = np.concatenate(
+        [rng.uniform(-3.1, 3.1, 500), rng.uniform(-50, 50, 500), [np.pi, -np.pi, 0.0]]
+    )
     ref = np.pi - np.remainder(np.pi - a, 2.0 * np.pi)
     for arr in (a[:500], a):  # all inside (fast path) and mixed
         w = wrap_angle(arr)

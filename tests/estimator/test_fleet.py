@@ -9,11 +9,18 @@ from estimator.errors import EstimatorShapeError, EstimatorVesselError
 
 def _sample(rng, k, n):
     th = np.angle(np.exp(1j * (3.0 + 0.05 * k + np.arange(n))))  # crosses ±π
-    return np.column_stack([
-        0.4 * k + rng.normal(0, 0.5, n), 2 + rng.normal(0, 0.05, n), rng.normal(0, 0.05, n),
-        rng.normal(0, 0.5, n), rng.normal(0, 0.05, n), 0.1 + rng.normal(0, 0.05, n),
-        th + rng.normal(0, 0.02, n), 0.25 + rng.normal(0, 0.005, n),
-    ])
+    return np.column_stack(
+        [
+            0.4 * k + rng.normal(0, 0.5, n),
+            2 + rng.normal(0, 0.05, n),
+            rng.normal(0, 0.05, n),
+            rng.normal(0, 0.5, n),
+            rng.normal(0, 0.05, n),
+            0.1 + rng.normal(0, 0.05, n),
+            th + rng.normal(0, 0.02, n),
+            0.25 + rng.normal(0, 0.005, n),
+        ]
+    )
 
 
 def test_fleet_equals_per_vessel_filters(backend):
@@ -43,11 +50,14 @@ def test_fleet_equals_per_vessel_filters(backend):
             if info.accepted:
                 np.testing.assert_array_equal(res.reason[b], info.reason)
         for i in range(n):
-            if single[i].initialised:
+            if single[i].x is not None:
                 x, P, ts = fleet.state(slots[i])
                 # P relative to its largest entry (variances span ~1e-6 .. 1e4)
-                worst = max(worst, np.abs(x - single[i].x).max(),
-                            (np.abs(P - single[i].P) / np.abs(single[i].P).max()).max())
+                worst = max(
+                    worst,
+                    np.abs(x - single[i].x).max(),
+                    (np.abs(P - single[i].P) / np.abs(single[i].P).max()).max(),
+                )
                 assert ts == single[i].t_s
     assert worst < 1e-9
     for i in range(n):

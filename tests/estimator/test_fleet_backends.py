@@ -24,10 +24,13 @@ CONFIGS = {
     "drag": EstimatorConfig(),
     "paper": EstimatorConfig(model=ModelConfig(kind="paper")),
     # the isotropic bound max(σ²) of unequal body σ, and no χ² gate
-    "drag-anisotropic-ungated": EstimatorConfig(noise=NoiseConfig(accel_sigma_mps2=(0.05, 0.09)),
-                                                gate_probability=None),
+    "drag-anisotropic-ungated": EstimatorConfig(
+        noise=NoiseConfig(accel_sigma_mps2=(0.05, 0.09)), gate_probability=None
+    ),
     # strong drag: kT > 2 already after a 0.6 s gap on the yaw axis
-    "drag-strong": EstimatorConfig(model=ModelConfig(drag_per_s=(1.5, 1.0, 4.0)), max_heading_sigma_rad=0.05),
+    "drag-strong": EstimatorConfig(
+        model=ModelConfig(drag_per_s=(1.5, 1.0, 4.0)), max_heading_sigma_rad=0.05
+    ),
 }
 
 
@@ -51,10 +54,18 @@ def _samples(rng, k, truth, n):
     p0, v, th0, om = truth
     tt = 0.2 * k
     heading = np.angle(np.exp(1j * (th0 + om * tt)))  # crosses ±π on some vessels
-    z = np.column_stack([
-        p0[:, 0] + v[:, 0] * tt, v[:, 0], np.zeros(n), p0[:, 1] + v[:, 1] * tt, v[:, 1], np.zeros(n),
-        heading, om,
-    ]) + rng.normal(size=(n, 8)) * [0.5, 0.05, 0.05, 0.5, 0.05, 0.05, 0.02, 0.005]
+    z = np.column_stack(
+        [
+            p0[:, 0] + v[:, 0] * tt,
+            v[:, 0],
+            np.zeros(n),
+            p0[:, 1] + v[:, 1] * tt,
+            v[:, 1],
+            np.zeros(n),
+            heading,
+            om,
+        ]
+    ) + rng.normal(size=(n, 8)) * [0.5, 0.05, 0.05, 0.5, 0.05, 0.05, 0.02, 0.005]
     valid = rng.random((n, 8)) > 0.08
     if k < 4:  # no heading at first on a third of the vessels: σθ stays large, no_heading
         valid[::3, 6] = False
@@ -97,13 +108,18 @@ def _assert_same_fleets(a, b, n):
 def test_numba_and_numpy_backends_agree_on_random_sequences(name, monkeypatch):
     expm_calls = []
     van_loan = estimator.models.van_loan_block
-    monkeypatch.setattr(estimator.models, "van_loan_block",
-                        lambda *args: expm_calls.append(args) or van_loan(*args))
+    monkeypatch.setattr(
+        estimator.models, "van_loan_block", lambda *args: expm_calls.append(args) or van_loan(*args)
+    )
     n = 1100
     a, b = _pair(CONFIGS[name], n)
     rng = np.random.default_rng(7)
-    truth = (rng.uniform(-100, 100, (n, 2)), rng.normal(0, 1.5, (n, 2)), rng.uniform(-np.pi, np.pi, n),
-             rng.normal(0, 0.3, n))
+    truth = (
+        rng.uniform(-100, 100, (n, 2)),
+        rng.normal(0, 1.5, (n, 2)),
+        rng.uniform(-np.pi, np.pi, n),
+        rng.normal(0, 0.3, n),
+    )
     t_sent = np.zeros(n)
     gaps = 3.0 if name != "drag-strong" else 0.6
     expm_a = 0
@@ -124,12 +140,16 @@ def test_numba_and_numpy_backends_agree_on_random_sequences(name, monkeypatch):
         expm_a += len(expm_calls) - before
         rb = b.step(idx, t_new, z, valid, lost)
         for field in ("accepted", "late", "mask", "reason"):
-            np.testing.assert_array_equal(getattr(ra, field), getattr(rb, field), err_msg=f"step {k}: {field}")
+            np.testing.assert_array_equal(
+                getattr(ra, field), getattr(rb, field), err_msg=f"step {k}: {field}"
+            )
     _assert_same_fleets(a, b, n)
     total = {key: sum(b.counts(i)[key] for i in range(n)) for key in b.counts(0)}
     ungated = CONFIGS[name].gate_probability is None
     assert total.pop("gate") == 0 if ungated else total.pop("gate") > 0
-    assert min(total.values()) > 0, total  # every other reason, late and uninitialised samples occurred
+    assert min(total.values()) > 0, (
+        total
+    )  # every other reason, late and uninitialised samples occurred
     if name.startswith("drag"):  # the same long steps went through expm in both backends
         assert expm_a > 0 and len(expm_calls) == 2 * expm_a
 
@@ -149,7 +169,13 @@ def test_prediction_is_the_model_transition(backend, kind):
             x0[c::3] = 0.1
             f.add(x0, np.zeros((9, 9)), 0.0)
     n = 3 * dts.size
-    f.step(np.arange(n), np.repeat(dts, 3), np.full((n, 8), np.nan), np.zeros((n, 8), bool), np.ones(n, bool))
+    f.step(
+        np.arange(n),
+        np.repeat(dts, 3),
+        np.full((n, 8), np.nan),
+        np.zeros((n, 8), bool),
+        np.ones(n, bool),
+    )
     F, Q = model.blocks(dts)
     for d in range(dts.size):
         for c in range(3):
@@ -183,7 +209,7 @@ def test_rotation_heading_rules(backend):
     for k in range(1, 40):  # converge on heading 90°, surge 0.3 m/s² (north)
         f.step(*_row(0.2 * k, heading=np.pi / 2, ax_body=0.3))
     x, P, _ = f.state(0)
-    assert abs(x[5] - 0.3) < 0.03 and abs(x[2]) < 0.03 and P[6, 6] < 0.1 ** 2
+    assert abs(x[5] - 0.3) < 0.03 and abs(x[2]) < 0.03 and P[6, 6] < 0.1**2
     # a heading outlier is gated; the accelerations are rotated by the predicted heading
     res = f.step(*_row(8.0, heading=np.pi / 2 + 1.0, ax_body=0.3))
     assert list(res.reason[0]) == [0, 0, 0, 0, 0, 0, 5, 0] and res.mask[0, 2] and res.mask[0, 5]
@@ -196,7 +222,9 @@ def test_rotation_heading_rules(backend):
     # an invalid sway component masks surge too, under the sway's reason
     res = f.step(*_row(8.2, heading=np.pi / 2, ax_body=0.3, valid=0xFF & ~(1 << 5)))
     assert list(res.reason[0]) == [0, 0, 2, 0, 0, 2, 0, 0]
-    assert g.counts(0)["no_heading"] == 2 and f.counts(0)["invalid"] == 2 and f.counts(0)["gate"] == 1
+    assert (
+        g.counts(0)["no_heading"] == 2 and f.counts(0)["invalid"] == 2 and f.counts(0)["gate"] == 1
+    )
 
 
 def test_inputs_of_any_layout_and_read_only(backend):
@@ -212,7 +240,9 @@ def test_inputs_of_any_layout_and_read_only(backend):
     idx = [5, 3, 1, 0, 2, 4]  # a list
     for a in (z, valid, t):
         a.setflags(write=False)
-    r1 = ref.step(np.array(idx), np.ascontiguousarray(t), np.ascontiguousarray(z), np.ascontiguousarray(valid))
+    r1 = ref.step(
+        np.array(idx), np.ascontiguousarray(t), np.ascontiguousarray(z), np.ascontiguousarray(valid)
+    )
     r2 = f.step(idx, t, z, valid, lost=np.zeros(6, dtype=bool)[::1])
     np.testing.assert_array_equal(r1.mask, r2.mask)
     for i in range(6):
@@ -275,14 +305,27 @@ def test_kernel_cache_outside_a_read_only_package(tmp_path):
         (pkg / "estimator" / py.name).write_bytes(py.read_bytes())
     (pkg / "estimator" / "__pycache__").write_text("")  # in-tree cache impossible, even for root
     env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "OCEANO_"))}
-    env.update(PYTHONPATH=str(pkg), PYTHONDONTWRITEBYTECODE="1", XDG_CACHE_HOME=str(tmp_path / "cache"))
+    env.update(
+        PYTHONPATH=str(pkg), PYTHONDONTWRITEBYTECODE="1", XDG_CACHE_HOME=str(tmp_path / "cache")
+    )
 
     def probe(**extra):
-        out = subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env | extra, cwd=tmp_path,
-                             capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            [sys.executable, "-c", _CACHE_PROBE],
+            env=env | extra,
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         return out.stdout.split()
 
     assert probe() == ["0", "1", "0", "0.2"]  # compiled, saved to the user cache
     assert list((tmp_path / "cache" / "numba").rglob("*fleet_step*.nbi"))
     assert probe() == ["1", "0", "0", "0.2"]  # loaded from it
-    assert probe(XDG_CACHE_HOME=os.devnull + "/cache") == ["0", "1", "1", "0.2"]  # in memory, warned
+    assert probe(XDG_CACHE_HOME=os.devnull + "/cache") == [
+        "0",
+        "1",
+        "1",
+        "0.2",
+    ]  # in memory, warned

@@ -46,11 +46,19 @@ def _f(state, vdot, wdot):
     return np.array([v * math.cos(th), v * math.sin(th), vdot, w, wdot])
 
 
-def boat_run(duration_s=120.0, seed=0, ts=0.2, jitter_s=0.01, v_ref=2.0, saw_amp=math.radians(60),
-             saw_period=60.0, substeps=8) -> Run:
+def boat_run(
+    duration_s=120.0,
+    seed=0,
+    ts=0.2,
+    jitter_s=0.01,
+    v_ref=2.0,
+    saw_amp=math.radians(60),
+    saw_period=60.0,
+    substeps=8,
+) -> Run:
     rng = np.random.default_rng(seed)
     K = int(duration_s / ts)
-    t = (np.arange(1, K + 1) * ts + rng.uniform(-jitter_s, jitter_s, K))
+    t = np.arange(1, K + 1) * ts + rng.uniform(-jitter_s, jitter_s, K)
     state = np.array([0.0, 0.0, v_ref, 0.0, 0.0])
     tc = 0.0
     truth = np.empty((K, 9))
@@ -69,10 +77,30 @@ def boat_run(duration_s=120.0, seed=0, ts=0.2, jitter_s=0.01, v_ref=2.0, saw_amp
         x, y, v, th, w = state
         c, s = math.cos(th), math.sin(th)
         surge, sway = vdot, v * w
-        truth[k] = [x, v * c, c * surge - s * sway, y, v * s, s * surge + c * sway, _wrap(th), w, wdot]
+        truth[k] = [
+            x,
+            v * c,
+            c * surge - s * sway,
+            y,
+            v * s,
+            s * surge + c * sway,
+            _wrap(th),
+            w,
+            wdot,
+        ]
         body[k] = [surge, sway]
-    z = np.column_stack([truth[:, 0], truth[:, 1], body[:, 0], truth[:, 3], truth[:, 4], body[:, 1],
-                         truth[:, 6], truth[:, 7]])
+    z = np.column_stack(
+        [
+            truth[:, 0],
+            truth[:, 1],
+            body[:, 0],
+            truth[:, 3],
+            truth[:, 4],
+            body[:, 1],
+            truth[:, 6],
+            truth[:, 7],
+        ]
+    )
     z = z + rng.normal(size=z.shape) * SIGMA
     z[:, 6] = _wrap(z[:, 6])
     return Run(t_s=t, truth=truth, z=z)
@@ -100,7 +128,19 @@ def model_runs(model, runs, steps, seed=0, ts=0.2, jitter_s=0.01, theta0=3.0):
     ax, ay = truth[..., 2], truth[..., 5]
     surge = c * ax + s * ay
     sway = -s * ax + c * ay
-    z = np.stack([truth[..., 0], truth[..., 1], surge, truth[..., 3], truth[..., 4], sway, th, truth[..., 7]], -1)
+    z = np.stack(
+        [
+            truth[..., 0],
+            truth[..., 1],
+            surge,
+            truth[..., 3],
+            truth[..., 4],
+            sway,
+            th,
+            truth[..., 7],
+        ],
+        -1,
+    )
     z = z + rng.normal(size=z.shape) * SIGMA
     z[..., 6] = _wrap(z[..., 6])
     truth[..., 6] = _wrap(truth[..., 6])

@@ -29,7 +29,9 @@ def secured(tmp_path: Path):
 
 
 def _client(port: int, creds=None) -> BusConfig:
-    return BusConfig.client((f"tcp/127.0.0.1:{port}",), fleet="sec", connect_timeout_s=2.0, credentials=creds)
+    return BusConfig.client(
+        (f"tcp/127.0.0.1:{port}",), fleet="sec", connect_timeout_s=2.0, credentials=creds
+    )
 
 
 def test_console_account_reads_but_its_commands_are_refused(secured) -> None:
@@ -50,7 +52,9 @@ def test_console_account_reads_but_its_commands_are_refused(secured) -> None:
 
 def test_operator_account_commands(secured) -> None:
     _, port, handled, _ = secured
-    reply = send_command(_client(port, ("operator", "op-secret")), "sec", {"verb": "hold", "sysid": 2}, 3.0)
+    reply = send_command(
+        _client(port, ("operator", "op-secret")), "sec", {"verb": "hold", "sysid": 2}, 3.0
+    )
     assert reply["ok"] and reply["result"] == {"done": "hold"} and handled[-1]["sysid"] == 2
 
 
@@ -58,8 +62,16 @@ def test_no_or_wrong_login_cannot_connect(secured) -> None:
     _, port, _, _ = secured
     for creds in (None, ("console", "wrong"), ("intruder", "x")):
         with pytest.raises(BusOpenError):
-            with FleetBus(BusConfig(fleet="sec", mode="client", listen=(), connect=(f"tcp/127.0.0.1:{port}",),
-                                    connect_timeout_s=0.5, credentials=creds)):
+            with FleetBus(
+                BusConfig(
+                    fleet="sec",
+                    mode="client",
+                    listen=(),
+                    connect=(f"tcp/127.0.0.1:{port}",),
+                    connect_timeout_s=0.5,
+                    credentials=creds,
+                )
+            ):
                 pass
 
 
@@ -68,14 +80,53 @@ def test_command_cli_with_the_console_account_is_refused(secured) -> None:
     pw = tmp / "console.pw"
     pw.write_text("read-only\n")
     pw.chmod(0o600)
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", "command", "hold", "--sysid", "1", "--fleet", "sec",
-                          "--connect", f"tcp/127.0.0.1:{port}", "--user", "console", "--password-file", str(pw),
-                          "--timeout", "1.5"], capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "command",
+            "hold",
+            "--sysid",
+            "1",
+            "--fleet",
+            "sec",
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+            "--user",
+            "console",
+            "--password-file",
+            str(pw),
+            "--timeout",
+            "1.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and handled == []
     pw.write_text("op-secret\n")
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", "command", "status", "--json", "--fleet", "sec",
-                          "--connect", f"tcp/127.0.0.1:{port}", "--user", "operator", "--password-file", str(pw)],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "command",
+            "status",
+            "--json",
+            "--fleet",
+            "sec",
+            "--connect",
+            f"tcp/127.0.0.1:{port}",
+            "--user",
+            "operator",
+            "--password-file",
+            str(pw),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0 and json.loads(out.stdout)["ok"]
 
 
@@ -95,7 +146,9 @@ def test_a_users_file_others_may_read_is_refused_by_name(tmp_path: Path, mode: i
     users = tmp_path / "users.txt"
     users.write_text("operator:op-secret\n")
     users.chmod(mode)
-    with pytest.raises(BusConfigError, match=rf"users_file .*users.txt.*mode {mode:04o}.*chmod 600 users.txt"):
+    with pytest.raises(
+        BusConfigError, match=rf"users_file .*users.txt.*mode {mode:04o}.*chmod 600 users.txt"
+    ):
         BusConfig(users_file=str(users))
     users.chmod(0o600)
     assert BusConfig(users_file=str(users)).users_file == str(users)
@@ -109,9 +162,26 @@ def test_a_password_file_others_may_read_is_refused_by_name(tmp_path: Path) -> N
     pw.chmod(0o644)
     with pytest.raises(BusConfigError, match=r"password file .*operator.pw.*mode 0644"):
         read_credentials("operator", str(pw))
-    out = subprocess.run([sys.executable, "-m", "gcs.cli", "command", "status", "--fleet", "sec",
-                          "--connect", "tcp/127.0.0.1:9", "--user", "operator", "--password-file", str(pw)],
-                         capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gcs.cli",
+            "command",
+            "status",
+            "--fleet",
+            "sec",
+            "--connect",
+            "tcp/127.0.0.1:9",
+            "--user",
+            "operator",
+            "--password-file",
+            str(pw),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2 and "mode 0644" in out.stderr and "op-secret" not in out.stderr
     pw.chmod(0o600)
     assert read_credentials("operator", str(pw)) == ("operator", "op-secret")

@@ -11,8 +11,8 @@ import pytest
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.core.commands import VERBS, CommandError, describe_verbs
 from gcs.core import CoreConfig, GcsCore
+from gcs.core.commands import VERBS, CommandError, describe_verbs
 
 
 def _core(*sysids: int) -> GcsCore:
@@ -34,13 +34,26 @@ def _refused(core: GcsCore, request: dict, field: str | None = None) -> CommandE
     return info.value
 
 
-@pytest.mark.parametrize("rate,cycle", [(0.001, 1.0), (1e9, 1.0), (0.0, 1.0), (math.inf, 1.0), (5.0, 1e-6),
-                                        (50.0, 10.0), ("5", 1.0), (True, 1.0)])
+@pytest.mark.parametrize(
+    "rate,cycle",
+    [
+        (0.001, 1.0),
+        (1e9, 1.0),
+        (0.0, 1.0),
+        (math.inf, 1.0),
+        (5.0, 1e-6),
+        (50.0, 10.0),
+        ("5", 1.0),
+        (True, 1.0),
+    ],
+)
 def test_set_rates_out_of_range_is_refused_and_changes_nothing(rate, cycle) -> None:
     core = _core()
     before, plan = core.config, core.plan
     err = _refused(core, {"verb": "set_rates", "rate_hz": rate, "cycle_s": cycle})
-    assert "set_rates" in str(err) and ("[" in str(err) or "255" in str(err))  # names the allowed range
+    assert "set_rates" in str(err) and (
+        "[" in str(err) or "255" in str(err)
+    )  # names the allowed range
     assert core.config == before and core.plan is plan
     for t in (1.0, 2.0, 3.0):
         core.tick(t)  # the killer of before: a plan the wire cannot carry never reaches tick
@@ -53,15 +66,20 @@ def test_set_rates_that_fits_replans_every_network() -> None:
     assert result["rate_hz"] == 2.0 and core.plan.cycle_s == 2.0 and core.config.rate_hz == 2.0
 
 
-@pytest.mark.parametrize("waypoints,why", [
-    ([[0, 0], [3e7, 0]], "[-20000, 20000] m"),
-    ([[0, 0], [20_000, 0], [-20_000, 0], [20_000, 0]], "km"),
-    ([[0, 0], [float("nan"), 0]], "waypoints"),
-    ([[0, 0, 0]], "waypoints"),
-    ([], "waypoints"),
-    ([[0, 0]] * 5000, "points"),
-])
-def test_assign_outside_what_the_wire_and_the_limits_allow_is_refused_before_planning(waypoints, why) -> None:
+@pytest.mark.parametrize(
+    "waypoints,why",
+    [
+        ([[0, 0], [3e7, 0]], "[-20000, 20000] m"),
+        ([[0, 0], [20_000, 0], [-20_000, 0], [20_000, 0]], "km"),
+        ([[0, 0], [float("nan"), 0]], "waypoints"),
+        ([[0, 0, 0]], "waypoints"),
+        ([], "waypoints"),
+        ([[0, 0]] * 5000, "points"),
+    ],
+)
+def test_assign_outside_what_the_wire_and_the_limits_allow_is_refused_before_planning(
+    waypoints, why
+) -> None:
     core = _core()
     err = _refused(core, {"verb": "assign", "vessel": 1, "waypoints": waypoints}, "waypoints")
     assert why in str(err)
@@ -72,7 +90,14 @@ def test_assign_limits_come_from_the_configuration() -> None:
     core = GcsCore(CoreConfig(max_path_m=500.0))
     core.receive("l", "b", Encoder(1, 1).encode(dm.split_batches(realistic_samples(5), 5)[0]), 0.0)
     x0, y0 = float(core.vessels[1].fused.x_m), float(core.vessels[1].fused.y_m)
-    err = _refused(core, {"verb": "assign", "vessel": 1, "waypoints": [[x0, y0], [x0 + 400, y0], [x0 + 400, y0 + 400]]})
+    err = _refused(
+        core,
+        {
+            "verb": "assign",
+            "vessel": 1,
+            "waypoints": [[x0, y0], [x0 + 400, y0], [x0 + 400, y0 + 400]],
+        },
+    )
     assert "max_path_m" in str(err)
     core.command({"verb": "assign", "vessel": 1, "waypoints": [[x0, y0], [x0 + 200, y0]]}, 1.0)
 
@@ -93,16 +118,26 @@ def test_a_bundled_mission_name_is_assigned_as_its_file_is(tmp_path) -> None:
     from planner import bundled_mission_path
 
     core = _core()
-    by_file = core.command({"verb": "assign", "vessel": 1, "mission": str(bundled_mission_path())}, 1.0)[0]
+    by_file = core.command(
+        {"verb": "assign", "vessel": 1, "mission": str(bundled_mission_path())}, 1.0
+    )[0]
     by_name = core.command({"verb": "assign", "vessel": 1, "mission": "limfjord"}, 1.0)[0]
     assert by_name["points"] == by_file["points"] > 100
     from planner.files import FileAccess
 
     core.files = FileAccess((str(tmp_path),))  # an operator's reader: bundled names still work
-    assert core.command({"verb": "assign", "vessel": 1, "mission": "limfjord"}, 1.0)[0]["points"] == by_file["points"]
-    err = _refused(core, {"verb": "assign", "vessel": 1, "mission": str(bundled_mission_path().parent.parent)},
-                   "mission")
-    assert type(err).__name__ == "OperatorFileError" and "not a file in the allowed mission folders" in str(err)
+    assert (
+        core.command({"verb": "assign", "vessel": 1, "mission": "limfjord"}, 1.0)[0]["points"]
+        == by_file["points"]
+    )
+    err = _refused(
+        core,
+        {"verb": "assign", "vessel": 1, "mission": str(bundled_mission_path().parent.parent)},
+        "mission",
+    )
+    assert type(
+        err
+    ).__name__ == "OperatorFileError" and "not a file in the allowed mission folders" in str(err)
 
 
 def test_vessel_is_honoured_by_status_and_refused_by_set_rates() -> None:
@@ -128,7 +163,9 @@ def _fuzz_value(rng: random.Random, depth: int = 0):
     if pick == 0:
         return rng.choice([0, 1, -1, 255, 1001, 99999999, 2**63, -(2**63)])
     if pick == 1:
-        return rng.choice([0.0, -0.0, 1e308, -1e308, float("nan"), float("inf"), 5e-324, 0.001, 3e7])
+        return rng.choice(
+            [0.0, -0.0, 1e308, -1e308, float("nan"), float("inf"), 5e-324, 0.001, 3e7]
+        )
     if pick == 2:
         return rng.choice(["", "x" * 5000, "1", "\0", "../../etc/passwd", "/dev/zero", "status"])
     if pick == 3:
@@ -138,7 +175,9 @@ def _fuzz_value(rng: random.Random, depth: int = 0):
     if pick == 6 and depth < 4:
         return {rng.choice(["x", "vessel", "verb"]): _fuzz_value(rng, depth + 1)}
     if pick == 7:
-        return [[rng.uniform(-3e4, 3e4), rng.uniform(-3e4, 3e4)] for _ in range(rng.randrange(1, 6))]
+        return [
+            [rng.uniform(-3e4, 3e4), rng.uniform(-3e4, 3e4)] for _ in range(rng.randrange(1, 6))
+        ]
     if pick == 8:
         return [rng.uniform(-3e4, 3e4), rng.uniform(-3e4, 3e4)]
     return rng.choice([1, 2, 3, 1.5, "1", [1], {"a": 1}])

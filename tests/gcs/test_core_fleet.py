@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+import dialect as mav
 from dialect import messages as dm
-from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import encode_payload
@@ -20,14 +20,19 @@ N = 100  # what a 115 200 baud radio holds at 1 Hz
 
 
 def _first_frame(sysid: int, t_ms: int = 0) -> bytes:
-    samples = [dm.VesselSample(t_ms + 200 * k, *s.values, s.valid) for k, s in enumerate(realistic_samples(5))]
+    samples = [
+        dm.VesselSample(t_ms + 200 * k, *s.values, s.valid)
+        for k, s in enumerate(realistic_samples(5))
+    ]
     return Encoder(sysid, 1).encode(dm.SampleBatch(tuple(samples)))
 
 
 def _fleet_found_within_half_a_second(core: GcsCore) -> list:
     actions = []
     for k in range(N):  # one vessel every 2.5 ms, each flushed on its own as the service does
-        actions += core.receive("radio", ("127.0.0.1", 10_000 + k), _first_frame(k + 1), 0.5 * k / N)
+        actions += core.receive(
+            "radio", ("127.0.0.1", 10_000 + k), _first_frame(k + 1), 0.5 * k / N
+        )
     return actions
 
 
@@ -46,8 +51,13 @@ def test_a_fleet_found_at_once_is_planned_a_few_times_and_the_cycle_sends_the_la
     assert len(core.plans[0].slots) == N  # planned before the cycle that sends the plan
     for t in (1.5, 2.5):  # the origins go first: a 1 s cycle's uplink slot holds ~65 of them
         actions += core.tick(t)
-    sent = [f for a in actions if isinstance(a, Send)
-            for f in FrameParser(datagram=True).feed(a.data) if isinstance(f, Frame)]
+    sent = [
+        f
+        for a in actions
+        if isinstance(a, Send)
+        for f in FrameParser(datagram=True).feed(a.data)
+        if isinstance(f, Frame)
+    ]
     plans = {f.message.plan_id for f in sent if f.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN}
     assert plans == {core.plans[0].plan_id}
 
@@ -64,17 +74,25 @@ def test_the_gcs_frames_carry_consecutive_sequence_numbers_when_its_slot_is_full
     assert 12 <= core.plans[0].uplink_bytes_per_cycle < 26
     for k in range(12):
         for sysid in (1, 2, 3):  # the boats keep talking (a lost boat is sent no beacon)
-            core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid, 1000 * k + 1000), float(k))
+            core.receive(
+                "radio", ("127.0.0.1", sysid), _first_frame(sysid, 1000 * k + 1000), float(k)
+            )
         actions += core.tick(float(k))
-    frames = list(dict.fromkeys(a.data for a in actions if isinstance(a, Send)))  # a beacon goes to every boat
-    sent = [f for data in frames for f in FrameParser(datagram=True).feed(data) if isinstance(f, Frame)]
+    frames = list(
+        dict.fromkeys(a.data for a in actions if isinstance(a, Send))
+    )  # a beacon goes to every boat
+    sent = [
+        f for data in frames for f in FrameParser(datagram=True).feed(data) if isinstance(f, Frame)
+    ]
     assert len(sent) >= 6 and {f.msgid for f in sent} == {mav.MAVLINK_MSG_ID_HEARTBEAT}
     seqs = [f.seq for f in sent]
     assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:])), seqs
 
 
 def test_a_vessel_silent_for_long_gives_its_slot_back() -> None:
-    core = GcsCore(CoreConfig(cycle_s=1.0, rate_hz=1.0, release_slot_after_s=10.0, lost_after_s=3.0))
+    core = GcsCore(
+        CoreConfig(cycle_s=1.0, rate_hz=1.0, release_slot_after_s=10.0, lost_after_s=3.0)
+    )
     core.add_link("radio")
     for sysid in (1, 2, 3):
         core.receive("radio", ("127.0.0.1", sysid), _first_frame(sysid), 0.0)
@@ -90,13 +108,17 @@ def test_a_vessel_silent_for_long_gives_its_slot_back() -> None:
     assert [s.sysid for s in core.plans[0].slots] == [1, 3]
 
 
-def test_the_encoders_frame_bound_holds_for_every_message_and_is_exact_without_trailing_zeros() -> None:
+def test_the_encoders_frame_bound_holds_for_every_message_and_is_exact_without_trailing_zeros() -> (
+    None
+):
     enc = Encoder(1, 1)
     signed = Encoder(1, 1, signing_key=bytes(range(32)), clock=lambda: 1.7e9)
     for msgid, cls in mav.mavlink_map.items():
         assert enc.max_frame_len(msgid) == 12 + cls.unpacker.size
         assert signed.max_frame_len(msgid) == 25 + cls.unpacker.size
-    full = mav.MAVLink_oceano_origin_message(7, 1, 570525000, 99270000, 12345)  # its last byte is not zero
+    full = mav.MAVLink_oceano_origin_message(
+        7, 1, 570525000, 99270000, 12345
+    )  # its last byte is not zero
     assert len(enc.encode(full)) == enc.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN)
     short = mav.MAVLink_oceano_origin_message(0, 0, 570525000, 99270000, 0)
     assert len(enc.encode(short)) < enc.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_ORIGIN)
@@ -111,7 +133,7 @@ def test_state_payload_numbers_are_the_fused_state_rounded_and_placed_and_nan_st
         vals = rng.normal(0, 1, 12) * np.array([100, 800, 800, 2, 2, 0.5, 0.5, 3, 0.3, 1, 1, 0.1])
         states.append(FusedState(v.vid, abs(vals[0]), *vals[1:], 0))
         vessels.append(v)
-    for v, s, p in zip(vessels, states, core._state_payloads(vessels, states)):
+    for v, s, p in zip(vessels, states, core.payloads.states(vessels, states)):
         assert p["vessel"] == v.vid and p["sysid"] == v.sysid and p["schema"] == "oceano.state/1"
         # to the shown digit (numpy's rint: an exact half may go the other way than round's)
         assert abs(p["x_m"] - s.x_m) <= 5.01e-4 and abs(p["y_m"] - s.y_m) <= 5.01e-4
@@ -120,9 +142,12 @@ def test_state_payload_numbers_are_the_fused_state_rounded_and_placed_and_nan_st
         assert abs(p["sigma_pos_m"] - math.hypot(s.sigma_x_m, s.sigma_y_m)) <= 5.01e-4
         assert abs(p["heading_rad"] - s.heading_rad) <= 5.01e-5
         lat, lon = to_geodetic(s.x_m, s.y_m, core.config.origin)
-        assert abs(p["lat_deg"] - float(lat)) * 111_000 < 0.01 and abs(p["lon_deg"] - float(lon)) * 60_000 < 0.01
+        assert (
+            abs(p["lat_deg"] - float(lat)) * 111_000 < 0.01
+            and abs(p["lon_deg"] - float(lon)) * 60_000 < 0.01
+        )
     bad = states[0]._replace(y_m=math.nan, sigma_heading_rad=math.inf)
-    p = core._state_payloads(vessels[:1], [bad])[0]
+    p = core.payloads.states(vessels[:1], [bad])[0]
     assert math.isnan(p["y_m"]) and math.isnan(p["lat_deg"]) and p["sigma_heading_rad"] == math.inf
     data, replaced = encode_payload("state", p)
     assert replaced and b'"y_m":null' in data and b'"sigma_heading_rad":null' in data

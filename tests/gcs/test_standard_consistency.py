@@ -21,7 +21,11 @@ def _pooled(runs):
     s = np.concatenate([r.sigma_m for r in runs])
     e2 = np.sum(e * e, axis=1)
     rmse = float(np.sqrt(e2.mean()))
-    return rmse, rmse / float(np.sqrt(np.sum(s * s, axis=1).mean())), float(np.mean(np.sum((e / s) ** 2, axis=1)))
+    return (
+        rmse,
+        rmse / float(np.sqrt(np.sum(s * s, axis=1).mean())),
+        float(np.mean(np.sum((e / s) ** 2, axis=1))),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +51,10 @@ def test_stock_boat_sigma_includes_the_autopilots_own_error(stock):
     run = fuse(stock[0], "autopilot")
     assert run.sigma_m.min() >= AutopilotNoise().sigma_m
     # ... while what the filter itself tracks (the autopilot's estimate) is known far better
-    assert np.median(np.sqrt(run.sigma_m ** 2 - AutopilotNoise().sigma_m ** 2)) < 0.5 * AutopilotNoise().sigma_m
+    assert (
+        np.median(np.sqrt(run.sigma_m**2 - AutopilotNoise().sigma_m ** 2))
+        < 0.5 * AutopilotNoise().sigma_m
+    )
 
 
 def test_oceano_boat_sigma_is_honest():
@@ -61,8 +68,9 @@ def test_oceano_boat_sigma_is_honest():
 def _report(t_s: float, x_m: float, vx_mps: float):
     from dialect.messages import Valid, VesselSample
 
-    return VesselSample.from_readings(int(round(t_s * 1000)), [x_m, 0.0, vx_mps, 0.0, np.nan, np.nan, 0.0, 0.0],
-                                      Valid.ALL)
+    return VesselSample.from_readings(
+        int(round(t_s * 1000)), [x_m, 0.0, vx_mps, 0.0, np.nan, np.nan, 0.0, 0.0], Valid.ALL
+    )
 
 
 def test_stock_boat_that_stops_abruptly_is_followed_from_its_first_gated_report():

@@ -25,7 +25,9 @@ def _path(n: int = 100, pid: int = 1, held_end: int = 40, cur: int = 10) -> Path
 
 
 def _vessel(vid: int = 1, next_pid: int = 2, path: PathRecord | None = None) -> VesselRecord:
-    return VesselRecord(vid, "oceano", next_pid, {"x_m": 1.0}, path if path is not None else _path())
+    return VesselRecord(
+        vid, "oceano", next_pid, {"x_m": 1.0}, path if path is not None else _path()
+    )
 
 
 def _saved(db: Path, *vessels: VesselRecord) -> Path:
@@ -63,14 +65,26 @@ def test_an_empty_file_is_an_error_unless_fresh(tmp_path: Path) -> None:
     assert s.next_path_id_floor() == 1 + 1_700_000_000 % 65535 != 1
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda p: p.write_text("not a database\n"), "is not an SQLite database"),
-    (lambda p: _sql(p, "CREATE TABLE users(name TEXT)", "INSERT INTO users VALUES ('ann')"),
-     r"SQLite database that is not an oceano state DB \(application_id 0x0, tables \['users'\]\)"),
-    (lambda p: _sql(p, "PRAGMA user_version=0"), "SQLite database with no tables"),
-    (lambda p: _sql(p, f"PRAGMA application_id={APPLICATION_ID}", f"PRAGMA user_version={SCHEMA_VERSION + 1}",
-                    "CREATE TABLE meta(key, value)"), f"schema version {SCHEMA_VERSION + 1} is newer"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: p.write_text("not a database\n"), "is not an SQLite database"),
+        (
+            lambda p: _sql(p, "CREATE TABLE users(name TEXT)", "INSERT INTO users VALUES ('ann')"),
+            r"SQLite database that is not an oceano state DB \(application_id 0x0, tables \['users'\]\)",
+        ),
+        (lambda p: _sql(p, "PRAGMA user_version=0"), "SQLite database with no tables"),
+        (
+            lambda p: _sql(
+                p,
+                f"PRAGMA application_id={APPLICATION_ID}",
+                f"PRAGMA user_version={SCHEMA_VERSION + 1}",
+                "CREATE TABLE meta(key, value)",
+            ),
+            f"schema version {SCHEMA_VERSION + 1} is newer",
+        ),
+    ],
+)
 def test_a_foreign_file_is_named_and_kept(tmp_path: Path, make, message: str) -> None:
     db = tmp_path / "gcs.db"
     make(db)
@@ -94,12 +108,15 @@ def test_a_directory_is_an_error_even_when_fresh(tmp_path: Path) -> None:
 
 def test_a_file_of_schema_1_is_adopted(tmp_path: Path) -> None:
     db = tmp_path / "gcs.db"
-    _sql(db, "CREATE TABLE vessel (sysid INTEGER PRIMARY KEY, kind TEXT NOT NULL, next_path_id INTEGER NOT NULL, "
-             "estimate TEXT)",
-         "CREATE TABLE path (sysid INTEGER PRIMARY KEY REFERENCES vessel(sysid), path_id INTEGER NOT NULL, "
-         "points BLOB NOT NULL, held_first INTEGER NOT NULL, held_end INTEGER NOT NULL, "
-         "current_index INTEGER NOT NULL, payload TEXT NOT NULL)",
-         "INSERT INTO vessel VALUES (3, 'oceano', 7, NULL)")
+    _sql(
+        db,
+        "CREATE TABLE vessel (sysid INTEGER PRIMARY KEY, kind TEXT NOT NULL, next_path_id INTEGER NOT NULL, "
+        "estimate TEXT)",
+        "CREATE TABLE path (sysid INTEGER PRIMARY KEY REFERENCES vessel(sysid), path_id INTEGER NOT NULL, "
+        "points BLOB NOT NULL, held_first INTEGER NOT NULL, held_end INTEGER NOT NULL, "
+        "current_index INTEGER NOT NULL, payload TEXT NOT NULL)",
+        "INSERT INTO vessel VALUES (3, 'oceano', 7, NULL)",
+    )
     s = Store(db)
     assert [(r.vid, r.next_path_id) for r in s.load()] == [(3, 7)] and s.next_path_id_floor() == 7
     s.close()
@@ -107,24 +124,67 @@ def test_a_file_of_schema_1_is_adopted(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------ corrupt rows
-@pytest.mark.parametrize("statement, where, what", [
-    ("UPDATE vessel SET estimate = '{\"x_m\": '", "table vessel, row 1 (vessel 1)", "estimate: not JSON"),
-    ("UPDATE vessel SET estimate = '[1, 2]'", "table vessel, row 1 (vessel 1)", "expected a JSON object"),
-    ("UPDATE path SET payload = 'nan nan'", "table path, row 1 (vessel 1)", "payload: not JSON"),
-    ("UPDATE path SET sysid = 99999999; UPDATE vessel SET sysid = 99999999", "table vessel, row 99999999",
-     "vessel id 99999999"),
-    ("UPDATE path SET sysid = -5; UPDATE vessel SET sysid = -5", "table vessel, row -5", "vessel id -5"),
-    ("UPDATE path SET current_index = 280", "table path, row 1 (vessel 1)", r"current_index = 280: .* 0\.\.99"),
-    ("UPDATE path SET held_end = 101", "table path, row 1 (vessel 1)", r"held_end = 101: .* 0\.\.100"),
-    ("UPDATE path SET held_first = 50", "table path, row 1 (vessel 1)", r"held_end = 40: .* 50\.\.100"),
-    ("UPDATE path SET path_id = 0", "table path, row 1 (vessel 1)", "path_id = 0"),
-    ("UPDATE path SET points = x'00'", "table path, row 1 (vessel 1)", "points: expected"),
-    ("UPDATE vessel SET next_path_id = 'two'", "table vessel, row 1 (vessel 1)", "next_path_id = 'two'"),
-    ("DELETE FROM vessel", "table path, row 1 (vessel 1)", "no row of this vessel"),
-    ("UPDATE meta SET value = 0 WHERE key = 'path_id_mark'", "table meta, key path_id_mark", "0"),
-])
-def test_a_corrupt_row_fails_start_up_naming_table_and_row(tmp_path: Path, statement: str, where: str,
-                                                           what: str) -> None:
+@pytest.mark.parametrize(
+    "statement, where, what",
+    [
+        (
+            "UPDATE vessel SET estimate = '{\"x_m\": '",
+            "table vessel, row 1 (vessel 1)",
+            "estimate: not JSON",
+        ),
+        (
+            "UPDATE vessel SET estimate = '[1, 2]'",
+            "table vessel, row 1 (vessel 1)",
+            "expected a JSON object",
+        ),
+        (
+            "UPDATE path SET payload = 'nan nan'",
+            "table path, row 1 (vessel 1)",
+            "payload: not JSON",
+        ),
+        (
+            "UPDATE path SET sysid = 99999999; UPDATE vessel SET sysid = 99999999",
+            "table vessel, row 99999999",
+            "vessel id 99999999",
+        ),
+        (
+            "UPDATE path SET sysid = -5; UPDATE vessel SET sysid = -5",
+            "table vessel, row -5",
+            "vessel id -5",
+        ),
+        (
+            "UPDATE path SET current_index = 280",
+            "table path, row 1 (vessel 1)",
+            r"current_index = 280: .* 0\.\.99",
+        ),
+        (
+            "UPDATE path SET held_end = 101",
+            "table path, row 1 (vessel 1)",
+            r"held_end = 101: .* 0\.\.100",
+        ),
+        (
+            "UPDATE path SET held_first = 50",
+            "table path, row 1 (vessel 1)",
+            r"held_end = 40: .* 50\.\.100",
+        ),
+        ("UPDATE path SET path_id = 0", "table path, row 1 (vessel 1)", "path_id = 0"),
+        ("UPDATE path SET points = x'00'", "table path, row 1 (vessel 1)", "points: expected"),
+        (
+            "UPDATE vessel SET next_path_id = 'two'",
+            "table vessel, row 1 (vessel 1)",
+            "next_path_id = 'two'",
+        ),
+        ("DELETE FROM vessel", "table path, row 1 (vessel 1)", "no row of this vessel"),
+        (
+            "UPDATE meta SET value = 0 WHERE key = 'path_id_mark'",
+            "table meta, key path_id_mark",
+            "0",
+        ),
+    ],
+)
+def test_a_corrupt_row_fails_start_up_naming_table_and_row(
+    tmp_path: Path, statement: str, where: str, what: str
+) -> None:
     db = _saved(tmp_path / "gcs.db")
     _sql(db, *statement.split("; "))
     with pytest.raises(StoreError, match=what) as info:
@@ -134,12 +194,24 @@ def test_a_corrupt_row_fails_start_up_naming_table_and_row(tmp_path: Path, state
     assert s.load() == [] and s.set_aside is not None and s.set_aside.exists()
 
 
-@pytest.mark.parametrize("statement, what", [
-    ("UPDATE progress SET current_index = 280", r"table progress, row 1 \(vessel 1\): current_index = 280"),
-    ("UPDATE progress SET path_id = 7", r"table progress, row 1 \(vessel 1\): path_id = 7 but table path holds "
-                                        r"path 1"),
-    ("DELETE FROM path", r"table progress, row 1 \(vessel 1\): no row of this vessel in table path"),
-])
+@pytest.mark.parametrize(
+    "statement, what",
+    [
+        (
+            "UPDATE progress SET current_index = 280",
+            r"table progress, row 1 \(vessel 1\): current_index = 280",
+        ),
+        (
+            "UPDATE progress SET path_id = 7",
+            r"table progress, row 1 \(vessel 1\): path_id = 7 but table path holds "
+            r"path 1",
+        ),
+        (
+            "DELETE FROM path",
+            r"table progress, row 1 \(vessel 1\): no row of this vessel in table path",
+        ),
+    ],
+)
 def test_a_corrupt_progress_row_fails_start_up(tmp_path: Path, statement: str, what: str) -> None:
     db = _saved(tmp_path / "gcs.db", _vessel())
     s = Store(db)
@@ -170,7 +242,10 @@ def test_a_record_that_would_not_load_is_not_written(tmp_path: Path, caplog) -> 
     assert caplog.text.count("vessel 1 not saved") == 1 and "current_index = 280" in caplog.text
     s.close()
     again = Store(db)
-    assert {r.vid: r.path.current_index for r in again.load()} == {1: 10, 2: 10}  # the last good one
+    assert {r.vid: r.path.current_index for r in again.load()} == {
+        1: 10,
+        2: 10,
+    }  # the last good one
 
 
 # -------------------------------------------------------------------- path ids
@@ -254,7 +329,9 @@ def test_tlog_on_a_full_device_counts_and_retries_with_backoff(caplog) -> None:
     assert w.stats()["writing"] is False and w.stats()["errors"] == {"ENOSPC": 6}
 
 
-def test_tlog_a_torn_record_is_truncated_and_writing_resumes(tmp_path: Path, monkeypatch, caplog) -> None:
+def test_tlog_a_torn_record_is_truncated_and_writing_resumes(
+    tmp_path: Path, monkeypatch, caplog
+) -> None:
     clock = _Clock()
     path = tmp_path / "gcs.tlog"
     w = TlogWriter(path, clock=clock)
@@ -283,7 +360,9 @@ def test_tlog_a_torn_record_is_truncated_and_writing_resumes(tmp_path: Path, mon
 
 
 def test_tlog_that_is_a_directory_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(TlogOpenError, match=f"tlog {tmp_path}: cannot open for appending: Is a directory") as info:
+    with pytest.raises(
+        TlogOpenError, match=f"tlog {tmp_path}: cannot open for appending: Is a directory"
+    ) as info:
         TlogWriter(tmp_path)
     assert isinstance(info.value, GcsError) and isinstance(info.value, OSError)
 

@@ -24,9 +24,20 @@ ORIGIN = GeoOrigin(57.0525, 9.927)  # the Limfjord demo's origin
 def _area_file(tmp_path, x0, y0, x1, y1):
     lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
     water = resolve_area("limfjord").parent / "limfjord_water.geojson"
-    doc = {"type": "FeatureCollection", "water_file": str(water),
-           "features": [{"type": "Feature", "properties": {"role": "area"},
-                         "geometry": {"type": "Polygon", "coordinates": [np.column_stack([lon, lat]).tolist()]}}]}
+    doc = {
+        "type": "FeatureCollection",
+        "water_file": str(water),
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {"role": "area"},
+                "geometry": {
+                    "type": "Polygon",
+                    "coordinates": [np.column_stack([lon, lat]).tolist()],
+                },
+            }
+        ],
+    }
     f = tmp_path / "area.geojson"
     f.write_text(json.dumps(doc))
     return f
@@ -56,11 +67,22 @@ def _run(h, desk, seconds, step=2.0):
 def test_a_muted_boat_s_lines_go_to_the_others_and_the_survey_completes(fleet):
     core, h, desk, area = fleet
     h.run(15.0)  # the boats are found and fused
-    reply, _ = core.command({"verb": "survey", "id": "s1", "area": str(area), "vessels": [1, 2, 3],
-                             "swath_m": 40.0, "overlap": 0.1}, h.t_s)
+    reply, _ = core.command(
+        {
+            "verb": "survey",
+            "id": "s1",
+            "area": str(area),
+            "vessels": [1, 2, 3],
+            "swath_m": 40.0,
+            "overlap": 0.1,
+        },
+        h.t_s,
+    )
     book = desk.surveys["s1"]
     first = {v: list(ids) for v, ids in reply["lines"].items()}
-    assert sorted(lid for ids in first.values() for lid in ids) == sorted(book.lines.ids)  # all, once
+    assert sorted(lid for ids in first.values() for lid in ids) == sorted(
+        book.lines.ids
+    )  # all, once
     assert len(first[3]) >= 1
     _run(h, desk, 50.0)
     done_before = {lid for lid, ln in book.book.items() if ln.state == "done"}
@@ -78,7 +100,9 @@ def test_a_muted_boat_s_lines_go_to_the_others_and_the_survey_completes(fleet):
     # nothing sailed twice: all the boats' track inside each line's cell (1 m steps) adds up to
     # about the line's length once
     for lid, ln in book.book.items():
-        along = sum(cross_track_stats(ln.xy_m, np.asarray(t), 0.5 * book.lines.spacing_m)["n"]
-                    for t in book.tracks.values())
+        along = sum(
+            cross_track_stats(ln.xy_m, np.asarray(t), 0.5 * book.lines.spacing_m)["n"]
+            for t in book.tracks.values()
+        )
         length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
         assert along <= 1.1 * length, (lid, along, length)

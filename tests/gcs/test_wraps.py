@@ -89,8 +89,10 @@ def test_sequence_255_then_0_loses_no_frame() -> None:
 def test_a_stock_boats_attitude_before_the_wrap_is_fresh_for_its_position_after_it() -> None:
     b = SampleBuilder(ORIGIN)
     b.on_message("ATTITUDE", {"time_boot_ms": TOP - 99, "yaw": 0.5, "yawspeed": 0.01})
-    s = b.on_message("GLOBAL_POSITION_INT", {"time_boot_ms": 100, "lat": 570525000, "lon": 99270000,
-                                              "vx": 0, "vy": 0, "hdg": 65535})
+    s = b.on_message(
+        "GLOBAL_POSITION_INT",
+        {"time_boot_ms": 100, "lat": 570525000, "lon": 99270000, "vx": 0, "vy": 0, "hdg": 65535},
+    )
     assert b.counts["attitude_used"] == 1 and abs(s.heading_rad - (np.pi / 2 - 0.5)) < 1e-9
 
 
@@ -101,15 +103,23 @@ def test_a_vessel_holding_path_65535_is_next_given_path_1_not_65535_again() -> N
     v.next_path_id = 1  # it holds 65535 (a restored vessel whose ids have wrapped) ...
     core.path_id_floor(65535)  # ... and the store's mark stays at 65535 past the wrap
     wps = np.array([[0.0, 100.0], [100.0, 100.0]])
-    first = next(a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path")
-    second = next(a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path")
+    first = next(
+        a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path"
+    )
+    second = next(
+        a.payload for a in core.assign_path(3, wps) if isinstance(a, Publish) and a.what == "path"
+    )
     assert (first["path_id"], second["path_id"]) == (1, 2)
 
 
 def test_the_link_plan_after_65535_is_plan_1() -> None:
     ch = Channel(0, Encoder(255, 190))
     ch.plan_id = 65534
-    assert [ch.next_plan_id(("a",)), ch.next_plan_id(("b",)), ch.next_plan_id(("c",))] == [65535, 1, 2]
+    assert [ch.next_plan_id(("a",)), ch.next_plan_id(("b",)), ch.next_plan_id(("c",))] == [
+        65535,
+        1,
+        2,
+    ]
 
 
 def test_after_path_65535_path_1_is_a_new_path_at_both_ends_and_65535_is_stale() -> None:
@@ -117,7 +127,10 @@ def test_after_path_65535_path_1_is_a_new_path_at_both_ends_and_65535_is_stale()
     follower = PathFollower()
     xs = np.arange(40.0)
     follower.load_window(65535, 30, xs, np.zeros(40), 1.0)
-    assert follower.load_window(1, 0, xs[:10], np.ones(10), 1.0).first_index == 0 and follower.path_id == 1
+    assert (
+        follower.load_window(1, 0, xs[:10], np.ones(10), 1.0).first_index == 0
+        and follower.path_id == 1
+    )
     # The GCS: the uplink of path 1 takes no part of a late ack of path 65535 for its own.
     up = PathUplink(3, 1, np.column_stack((xs, np.ones(40), np.ones(40))))
     up.on_ack(dm.PathAck(65535, 30, 40, 35), 1.0)
@@ -129,14 +142,22 @@ def test_after_path_65535_path_1_is_a_new_path_at_both_ends_and_65535_is_stale()
 def test_a_sitl_boat_up_49_7_days_streams_across_the_wrap_into_one_estimate() -> None:
     core = GcsCore(CoreConfig(origin=ORIGIN))
     sim = SimFleet(1, ORIGIN, seed=5)
-    sim.cores[0].telemetry.clock_at_boot_ms = UINT32_RANGE - 10_000  # its clock wraps 10 s into the run
+    sim.cores[0].telemetry.clock_at_boot_ms = (
+        UINT32_RANGE - 10_000
+    )  # its clock wraps 10 s into the run
     h = Harness(core, sim, RadioChannel(RadioParams(loss_p=0.0), seed=5))
     notices: list[Notice] = []
     h.on_action = lambda a, _t_s: notices.append(a) if isinstance(a, Notice) else None
     h.run(25.0)
     t = np.array([p["t_s"] for p in h.stats.published])
     assert not [n for n in notices if "clock went back" in n.text]
-    assert core.fusion.restarts == 0 and core.fusion.gate_restarts == 0 and core.fusion.samples_late == 0
-    assert t.min() < (UINT32_RANGE - 5_000) * 1e-3 and t.max() > (UINT32_RANGE + 5_000) * 1e-3  # both sides
+    assert (
+        core.fusion.restarts == 0
+        and core.fusion.gate_restarts == 0
+        and core.fusion.samples_late == 0
+    )
+    assert (
+        t.min() < (UINT32_RANGE - 5_000) * 1e-3 and t.max() > (UINT32_RANGE + 5_000) * 1e-3
+    )  # both sides
     assert np.all(np.diff(t) > 0) and np.diff(t).max() < 2.0  # one clock, no step back, no gap
     assert core.vessels[1].last_boot_ms > UINT32_RANGE

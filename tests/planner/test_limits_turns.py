@@ -23,8 +23,16 @@ def test_defaults_follow_the_formulas():
     assert lim.kappa_max_1pm(1.0) == pytest.approx(a)
 
 
-@pytest.mark.parametrize("field", ["speed_mps", "lateral_accel_mps2", "yaw_accel_radps2",
-                                   "min_speed_mps", "longitudinal_accel_mps2"])
+@pytest.mark.parametrize(
+    "field",
+    [
+        "speed_mps",
+        "lateral_accel_mps2",
+        "yaw_accel_radps2",
+        "min_speed_mps",
+        "longitudinal_accel_mps2",
+    ],
+)
 @pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf])
 def test_limits_reject_bad_values_naming_the_field(field, value):
     with pytest.raises(PlannerInputError, match=field):
@@ -62,8 +70,12 @@ def test_small_turn_is_two_clothoids_and_large_turn_has_the_arc():
 def test_tangent_length_is_continuous_at_the_threshold():
     lim = VehicleLimits()
     thr2 = 2 * lim.threshold_angle_rad()
-    t = tangent_length_m(np.array([thr2 * (1 - 1e-9), thr2 * (1 + 1e-9)]), lim.speed_mps,
-                         lim.lateral_accel_mps2, lim.yaw_accel_radps2)
+    t = tangent_length_m(
+        np.array([thr2 * (1 - 1e-9), thr2 * (1 + 1e-9)]),
+        lim.speed_mps,
+        lim.lateral_accel_mps2,
+        lim.yaw_accel_radps2,
+    )
     assert abs(t[0] - t[1]) < 1e-6
 
 

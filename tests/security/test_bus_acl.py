@@ -37,8 +37,9 @@ class Bus:
 
     @contextmanager
     def login(self, user: str, password: str) -> Iterator[zenoh.Session]:
-        cfg = BusConfig.client((self.endpoint,), fleet=FLEET, connect_timeout_s=2.0,
-                               credentials=(user, password))
+        cfg = BusConfig.client(
+            (self.endpoint,), fleet=FLEET, connect_timeout_s=2.0, credentials=(user, password)
+        )
         with zenoh.open(cfg.to_zenoh()) as session:
             yield session
 
@@ -53,6 +54,7 @@ def _handler(handled: list):
     def handle(request: dict) -> dict:
         handled.append(request)
         return {"genuine": True, "verb": request["verb"]}
+
     return handle
 
 
@@ -63,19 +65,25 @@ def bus(request, tmp_path: Path) -> Iterator[Bus]:
     users.chmod(0o600)
     endpoint = free_endpoint()
     handled: list = []
-    router_cfg = BusConfig(fleet=FLEET, listen=(endpoint,), users_file=str(users), gcs_users=("gcs",))
+    router_cfg = BusConfig(
+        fleet=FLEET, listen=(endpoint,), users_file=str(users), gcs_users=("gcs",)
+    )
     if request.param == "embedded":
         with FleetBus(router_cfg) as gcs:
             gcs.serve_commands(_handler(handled), gcs_name="alpha")
             yield Bus(gcs, endpoint, handled)
         return
     with zenoh.open(router_cfg.to_zenoh()):
-        gcs_cfg = BusConfig.client((endpoint,), fleet=FLEET, connect_timeout_s=2.0,
-                                   credentials=("gcs", "gcs-secret"))
+        gcs_cfg = BusConfig.client(
+            (endpoint,), fleet=FLEET, connect_timeout_s=2.0, credentials=("gcs", "gcs-secret")
+        )
         with FleetBus(gcs_cfg) as gcs:
             gcs.serve_commands(_handler(handled), gcs_name="alpha")
-            with zenoh.open(BusConfig.client((endpoint,), fleet=FLEET, credentials=(
-                    "operator", "op-secret")).to_zenoh()) as probe:
+            with zenoh.open(
+                BusConfig.client(
+                    (endpoint,), fleet=FLEET, credentials=("operator", "op-secret")
+                ).to_zenoh()
+            ) as probe:
                 # the GCS's command queryable has reached the router
                 send_command(probe, FLEET, {"verb": "ping"}, timeout_s=WAIT_S)
             handled.clear()
@@ -97,9 +105,14 @@ def _put_until_received(gcs: FleetBus, got: Collector, vessel: int = 1) -> None:
 def test_console_put_never_reaches_an_operator_subscriber(bus: Bus) -> None:
     got = Collector()
     with bus.operator() as operator, bus.console() as console:
-        operator.declare_subscriber(f"{PREFIX}/vessel/**",
-                                    lambda s: got(json.loads(s.payload.to_bytes())
-                                                  if s.kind == zenoh.SampleKind.PUT else {"deleted": True}))
+        operator.declare_subscriber(
+            f"{PREFIX}/vessel/**",
+            lambda s: got(
+                json.loads(s.payload.to_bytes())
+                if s.kind == zenoh.SampleKind.PUT
+                else {"deleted": True}
+            ),
+        )
         barrier(operator, FLEET)
         _put_until_received(bus.gcs, got)  # the subscription reaches the GCS's puts
         console.put(f"{PREFIX}/vessel/1/state", json.dumps(FORGED))
@@ -141,27 +154,42 @@ def test_console_queryable_never_sees_nor_answers_an_operator_command(bus: Bus) 
         barrier(console, FLEET)
         bus.gcs.put(1, "state", {"vessel": 1, "x_m": 5.0})
         for _ in range(3):
-            replies = list(operator.get(f"{PREFIX}/command", payload=json.dumps({"verb": "status"}),
-                                        target=zenoh.QueryTarget.ALL,
-                                        consolidation=zenoh.ConsolidationMode.NONE, timeout=WAIT_S))
+            replies = list(
+                operator.get(
+                    f"{PREFIX}/command",
+                    payload=json.dumps({"verb": "status"}),
+                    target=zenoh.QueryTarget.ALL,
+                    consolidation=zenoh.ConsolidationMode.NONE,
+                    timeout=WAIT_S,
+                )
+            )
             bodies = [json.loads(r.ok.payload.to_bytes()) for r in replies if r.ok is not None]
             assert bodies == [{"ok": True, "result": {"genuine": True, "verb": "status"}}]
-        latest = [json.loads(r.ok.payload.to_bytes()) for r in operator.get(
-            f"{PREFIX}/vessel/*/state", consolidation=zenoh.ConsolidationMode.NONE, timeout=WAIT_S)
-            if r.ok is not None]
+        latest = [
+            json.loads(r.ok.payload.to_bytes())
+            for r in operator.get(
+                f"{PREFIX}/vessel/*/state",
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=WAIT_S,
+            )
+            if r.ok is not None
+        ]
         assert [s["x_m"] for s in latest] == [5.0]
     assert seen == []
     assert len(bus.handled) == 3
 
 
-@pytest.mark.parametrize("key, payload", [
-    (f"{PREFIX}/command", {"verb": "hold", "vessel": 1}),
-    (f"{PREFIX}/command/hold", {"vessel": 1}),
-    (f"{PREFIX}/**", {"verb": "hold", "vessel": 1}),  # a sweep with a payload is a command
-    ("oceano/*/command", {"verb": "hold", "vessel": 1}),
-    (f"{PREFIX}/gcs/alpha/command", {"verb": "hold", "vessel": 1}),  # a GCS's own command key
-    (f"{PREFIX}/gcs/*/command", {"verb": "status"}),
-])
+@pytest.mark.parametrize(
+    "key, payload",
+    [
+        (f"{PREFIX}/command", {"verb": "hold", "vessel": 1}),
+        (f"{PREFIX}/command/hold", {"vessel": 1}),
+        (f"{PREFIX}/**", {"verb": "hold", "vessel": 1}),  # a sweep with a payload is a command
+        ("oceano/*/command", {"verb": "hold", "vessel": 1}),
+        (f"{PREFIX}/gcs/alpha/command", {"verb": "hold", "vessel": 1}),  # a GCS's own command key
+        (f"{PREFIX}/gcs/*/command", {"verb": "status"}),
+    ],
+)
 def test_console_command_gets_no_reply(bus: Bus, key: str, payload: dict) -> None:
     with bus.console() as console:
         replies = list(console.get(key, payload=json.dumps(payload), timeout=1.0))
@@ -174,8 +202,9 @@ def test_console_command_gets_no_reply(bus: Bus, key: str, payload: dict) -> Non
 def test_console_liveliness_token_is_not_seen(bus: Bus) -> None:
     live = Collector()
     with bus.console() as console, bus.operator() as operator:
-        operator.liveliness().declare_subscriber(f"{PREFIX}/vessel/*/alive",
-                                                 lambda s: live(str(s.key_expr)), history=True)
+        operator.liveliness().declare_subscriber(
+            f"{PREFIX}/vessel/*/alive", lambda s: live(str(s.key_expr)), history=True
+        )
         barrier(operator, FLEET)
         console.liveliness().declare_token(f"{PREFIX}/vessel/9/alive")
         barrier(console, FLEET)
@@ -185,8 +214,13 @@ def test_console_liveliness_token_is_not_seen(bus: Bus) -> None:
         # the subscriber has seen (CI, once): up to three queries, each checked alone.
         answers = []
         for _ in range(3):
-            answers.append(sorted(str(r.ok.key_expr) for r in operator.liveliness().get(
-                f"{PREFIX}/vessel/*/alive", timeout=WAIT_S) if r.ok is not None))
+            answers.append(
+                sorted(
+                    str(r.ok.key_expr)
+                    for r in operator.liveliness().get(f"{PREFIX}/vessel/*/alive", timeout=WAIT_S)
+                    if r.ok is not None
+                )
+            )
             if answers[-1]:
                 break
             time.sleep(0.1)
@@ -202,15 +236,21 @@ def test_console_subscribes_gets_latest_and_sees_tokens(bus: Bus) -> None:
     got = Collector()
     live = Collector()
     with bus.console() as console:
-        console.declare_subscriber(f"{PREFIX}/vessel/*/state", lambda s: got(json.loads(s.payload.to_bytes())))
-        console.liveliness().declare_subscriber(f"{PREFIX}/vessel/*/alive",
-                                                lambda s: live(str(s.key_expr)), history=True)
+        console.declare_subscriber(
+            f"{PREFIX}/vessel/*/state", lambda s: got(json.loads(s.payload.to_bytes()))
+        )
+        console.liveliness().declare_subscriber(
+            f"{PREFIX}/vessel/*/alive", lambda s: live(str(s.key_expr)), history=True
+        )
         barrier(console, FLEET)
         _put_until_received(bus.gcs, got, vessel=3)
         bus.gcs.put(4, "state", {"vessel": 4, "x_m": 4.0})
         bus.gcs.declare_alive(3)
-        latest = {json.loads(r.ok.payload.to_bytes())["vessel"] for r in console.get(
-            f"{PREFIX}/vessel/*/state", timeout=WAIT_S) if r.ok is not None}
+        latest = {
+            json.loads(r.ok.payload.to_bytes())["vessel"]
+            for r in console.get(f"{PREFIX}/vessel/*/state", timeout=WAIT_S)
+            if r.ok is not None
+        }
         assert live.wait(lambda keys: f"{PREFIX}/vessel/3/alive" in keys, WAIT_S)
     assert latest == {3, 4}
 
@@ -230,8 +270,9 @@ def test_roles_follow_the_configured_accounts(tmp_path: Path) -> None:
     users = tmp_path / "users.txt"
     users.write_text("boss:b\nviewer:v\nmesh-gcs:m\n")
     users.chmod(0o600)
-    acl = BusConfig(fleet=FLEET, users_file=str(users), operators=("boss",),
-                    gcs_users=("mesh-gcs",)).access_control()
+    acl = BusConfig(
+        fleet=FLEET, users_file=str(users), operators=("boss",), gcs_users=("mesh-gcs",)
+    ).access_control()
     names = {s["id"]: s["usernames"] for s in acl["subjects"]}
     assert names == {"gcs": ["mesh-gcs"], "operators": ["boss"], "readers": ["viewer"]}
     assert acl["default_permission"] == "deny"
@@ -248,11 +289,21 @@ def test_operator_commands_reach_the_owner_and_a_console_sees_who_owns_what(bus:
     try:
         with bus.console() as console, bus.operator() as operator:
             barrier(console, FLEET)
-            assert owners(console, FLEET, WAIT_S) == {0: Claim(0, 1, "alpha")}  # readers see the claims
+            assert owners(console, FLEET, WAIT_S) == {
+                0: Claim(0, 1, "alpha")
+            }  # readers see the claims
             reply = send_command(operator, FLEET, {"verb": "hold", "vessel": 2}, timeout_s=WAIT_S)
-            direct = [r.ok for r in operator.get(f"{PREFIX}/gcs/alpha/command", timeout=WAIT_S,
-                                                 payload=json.dumps({"verb": "resume", "vessel": 2}))]
-            assert [str(r.key_expr) for r in direct if r is not None] == [f"{PREFIX}/gcs/alpha/command"]
+            direct = [
+                r.ok
+                for r in operator.get(
+                    f"{PREFIX}/gcs/alpha/command",
+                    timeout=WAIT_S,
+                    payload=json.dumps({"verb": "resume", "vessel": 2}),
+                )
+            ]
+            assert [str(r.key_expr) for r in direct if r is not None] == [
+                f"{PREFIX}/gcs/alpha/command"
+            ]
             with pytest.raises(CommandTimeout):
                 send_command(console, FLEET, {"verb": "hold", "vessel": 2}, timeout_s=0.5)
     finally:
@@ -261,18 +312,25 @@ def test_operator_commands_reach_the_owner_and_a_console_sees_who_owns_what(bus:
     assert [r["verb"] for r in bus.handled] == ["hold", "resume"]
 
 
-def test_a_console_cannot_claim_a_network_and_so_cannot_fence_a_gcs_or_take_its_commands(bus: Bus) -> None:
+def test_a_console_cannot_claim_a_network_and_so_cannot_fence_a_gcs_or_take_its_commands(
+    bus: Bus,
+) -> None:
     from gcs.mesh import Claim, ClaimSeen, Presence, owners
 
     presence = Presence(bus.gcs.session, FLEET, "alpha").start()
     presence.claim([0], term=1)
     try:
         with bus.console() as console, bus.operator() as operator:
-            console.liveliness().declare_token(f"{PREFIX}/gcs/evil/owns/0/99")  # a higher term, if it counted
+            console.liveliness().declare_token(
+                f"{PREFIX}/gcs/evil/owns/0/99"
+            )  # a higher term, if it counted
             barrier(console, FLEET)
             barrier(operator, FLEET)
             assert owners(operator, FLEET, WAIT_S) == {0: Claim(0, 1, "alpha")}
-            assert not any(isinstance(e, ClaimSeen) and e.claim.name == "evil" for e in list(presence.events.queue))
+            assert not any(
+                isinstance(e, ClaimSeen) and e.claim.name == "evil"
+                for e in list(presence.events.queue)
+            )
             reply = send_command(operator, FLEET, {"verb": "hold", "vessel": 1}, timeout_s=WAIT_S)
     finally:
         presence.close()

@@ -39,7 +39,7 @@ def _send_batches(addr: tuple[str, int], n_batches: int, gap_s: float, sysid: in
     enc = Encoder(sysid, 1)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         for k in range(0, len(samples), 5):
-            s.sendto(enc.encode(dm.SampleBatch(tuple(samples[k:k + 5]))), addr)
+            s.sendto(enc.encode(dm.SampleBatch(tuple(samples[k : k + 5]))), addr)
             time.sleep(gap_s)
     return len(samples)
 
@@ -55,8 +55,12 @@ async def _run(service: GcsService, during) -> None:
 
 @needs_dev_full
 def test_fusion_goes_on_while_every_tlog_write_fails(tmp_path: Path) -> None:
-    cfg = GcsConfig(fleet="t", links=(LinkConfig("udpin:127.0.0.1:0"),), tlog=str(DEV_FULL),
-                    state_db=str(tmp_path / "gcs.db"))
+    cfg = GcsConfig(
+        fleet="t",
+        links=(LinkConfig("udpin:127.0.0.1:0"),),
+        tlog=str(DEV_FULL),
+        state_db=str(tmp_path / "gcs.db"),
+    )
     service = GcsService(cfg)
     seen: dict[str, int] = {}
 
@@ -84,13 +88,17 @@ def test_fusion_goes_on_while_every_tlog_write_fails(tmp_path: Path) -> None:
 
 
 def test_fusion_goes_on_while_the_state_db_cannot_be_written(tmp_path: Path) -> None:
-    cfg = GcsConfig(fleet="t", links=(LinkConfig("udpin:127.0.0.1:0"),), state_db=str(tmp_path / "gcs.db"))
+    cfg = GcsConfig(
+        fleet="t", links=(LinkConfig("udpin:127.0.0.1:0"),), state_db=str(tmp_path / "gcs.db")
+    )
     service = GcsService(cfg)
     seen: dict[str, int] = {}
 
     async def during(svc: GcsService) -> None:
         loop = asyncio.get_running_loop()
-        svc.persistence.store._db.execute("PRAGMA query_only=1")  # every write refused, as by a full or read-only disk
+        svc.persistence.store._db.execute(
+            "PRAGMA query_only=1"
+        )  # every write refused, as by a full or read-only disk
         seen["sent"] = await loop.run_in_executor(None, _send_batches, svc.local_address(), 15, 0.1)
         seen["failed"] = svc.output_status()["store"]["save_errors"]
         seen["published"] = svc.stats.published["state"]
@@ -107,8 +115,12 @@ def test_fusion_goes_on_while_the_state_db_cannot_be_written(tmp_path: Path) -> 
 
 # ------------------------------------------------------------------- processes
 def _gcs(*args: str, timeout: float = 30) -> subprocess.CompletedProcess:
-    return subprocess.run(PY + ["--link", f"udpin:127.0.0.1:{free_udp_port()}", *args], capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run(
+        PY + ["--link", f"udpin:127.0.0.1:{free_udp_port()}", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 @pytest.mark.e2e
@@ -120,11 +132,16 @@ def test_a_tlog_that_is_a_directory_stops_start_up_with_a_clear_message(tmp_path
 
 
 @pytest.mark.e2e
-@pytest.mark.parametrize("make, message", [
-    (lambda p: p.write_bytes(b""), "is empty (0 bytes)"),
-    (lambda p: p.write_text("these are my notes\n"), "is not an SQLite database"),
-])
-def test_an_unusable_state_db_stops_start_up_unless_fresh(tmp_path: Path, make, message: str) -> None:
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: p.write_bytes(b""), "is empty (0 bytes)"),
+        (lambda p: p.write_text("these are my notes\n"), "is not an SQLite database"),
+    ],
+)
+def test_an_unusable_state_db_stops_start_up_unless_fresh(
+    tmp_path: Path, make, message: str
+) -> None:
     db = tmp_path / "gcs.db"
     make(db)
     before = db.read_bytes()
@@ -149,13 +166,17 @@ def test_a_corrupt_row_stops_start_up_naming_table_and_row(tmp_path: Path) -> No
     s.save([VesselRecord(1, "oceano", 2, None, PathRecord(1, pts, 0, 40, 10, {"path_id": 1}))])
     s.close()
     c = sqlite3.connect(db)
-    c.execute("UPDATE path SET current_index = 280")  # the boat's index on a path it no longer flies
+    c.execute(
+        "UPDATE path SET current_index = 280"
+    )  # the boat's index on a path it no longer flies
     c.commit()
     c.close()
     r = _gcs("--state-db", str(db), "--duration", "5")
     assert r.returncode == 2, r.stderr
-    assert (f"oceano gcs: state DB {db}: table path, row 1 (vessel 1): current_index = 280: expected an integer "
-            f"in 0..99") in r.stderr
+    assert (
+        f"oceano gcs: state DB {db}: table path, row 1 (vessel 1): current_index = 280: expected an integer "
+        f"in 0..99"
+    ) in r.stderr
 
 
 @pytest.mark.e2e
@@ -163,14 +184,29 @@ def test_a_corrupt_row_stops_start_up_naming_table_and_row(tmp_path: Path) -> No
 def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path: Path) -> None:
     port = free_udp_port()
     summary = tmp_path / "summary.json"
-    proc = subprocess.Popen(PY + ["--link", f"udpin:127.0.0.1:{port}", "--tlog", str(DEV_FULL),
-                                  "--states-out", str(tmp_path / "states.jsonl"), "--summary-out", str(summary)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        PY
+        + [
+            "--link",
+            f"udpin:127.0.0.1:{port}",
+            "--tlog",
+            str(DEV_FULL),
+            "--states-out",
+            str(tmp_path / "states.jsonl"),
+            "--summary-out",
+            str(summary),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     states = tmp_path / "states.jsonl"
 
     def published(sysid: int) -> int:
         lines = states.read_text().splitlines() if states.exists() else []
-        return sum(p["schema"] == "oceano.state/1" and p["sysid"] == sysid for p in map(json.loads, lines))
+        return sum(
+            p["schema"] == "oceano.state/1" and p["sysid"] == sysid for p in map(json.loads, lines)
+        )
 
     try:
         end = time.monotonic() + 20
@@ -193,13 +229,19 @@ def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path:
     s = json.loads(summary.read_text())
     assert published(1) == sent == 100  # every sample of the boat fused and published
     # The warm-up boat sends the same five samples each time: fused once, the repeats are not news.
-    assert s["stats"]["published"]["state"] == 105 and 105 <= s["core"]["samples"] <= 100 + 5 * warmups
-    assert s["tlog"]["records"] == 0 and s["tlog"]["frames_dropped"] >= s["stats"]["datagrams"] >= 21
+    assert (
+        s["stats"]["published"]["state"] == 105 and 105 <= s["core"]["samples"] <= 100 + 5 * warmups
+    )
+    assert (
+        s["tlog"]["records"] == 0 and s["tlog"]["frames_dropped"] >= s["stats"]["datagrams"] >= 21
+    )
     assert s["tlog"]["errors"]["ENOSPC"] >= 2
     assert err.count("No space left on device") == 1  # logged once, not once per frame
 
 
-def test_a_vessel_deleted_from_the_state_db_does_not_get_a_path_id_its_boat_may_hold(tmp_path: Path) -> None:
+def test_a_vessel_deleted_from_the_state_db_does_not_get_a_path_id_its_boat_may_hold(
+    tmp_path: Path,
+) -> None:
     import numpy as np
 
     from gcs.store import PathRecord, VesselRecord

@@ -5,8 +5,14 @@ import pytest
 
 from simulator.dynamics import BoatParams, f
 from simulator.errors import SimulatorParameterError
-from simulator.sensors import (FIELDS, VALID_ALL, VALID_GNSS, VALID_HEADING, SensorParams,
-                               SensorSuite)
+from simulator.sensors import (
+    FIELDS,
+    VALID_ALL,
+    VALID_GNSS,
+    VALID_HEADING,
+    SensorParams,
+    SensorSuite,
+)
 
 P = BoatParams()
 
@@ -34,8 +40,9 @@ def test_noise_matches_conventions():
 
 
 def test_validity_bits_match_nan_and_dropouts_come_in_episodes():
-    params = SensorParams(gnss_dropout_mean_interval_s=20.0, gnss_dropout_mean_duration_s=3.0,
-                          compass_fail_p=0.05)
+    params = SensorParams(
+        gnss_dropout_mean_interval_s=20.0, gnss_dropout_mean_duration_s=3.0, compass_fail_p=0.05
+    )
     _, _, out = _run(params, 5000, n_boats=3)
     valid = np.stack([r.valid for r in out])
     vals = np.stack([r.values for r in out])
