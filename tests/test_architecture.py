@@ -312,12 +312,7 @@ GENERATED_IMPORTERS = {
     "tests/dialect/test_generated.py": "tests the generated module itself (mavgen's bytes)",
 }
 #: (module, private name) uses allowed across modules, and why.
-_MIXIN = "the Replanning mixin's: house-shell's Replanner makes it public (drop at the merge)"
-PRIVATE_ALLOWED = {
-    ("gcs.core.verbs", "_replan"): _MIXIN,
-    ("gcs.core.verbs", "_traffic"): _MIXIN,
-    ("gcs.core.verbs", "_plan_for"): _MIXIN,
-}
+PRIVATE_ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def _sources(*tops: str) -> dict[str, tuple[str, str]]:
@@ -538,3 +533,13 @@ def test_the_fact_check_sees_each_fact(tmp_path: Path) -> None:
         "n = vid // STRIDE\nm, s = divmod(vid, STRIDE)\nr = 9600\nok = STRIDE\ntol = dict(atol=1e-7)\n"
     )
     assert [s.split(":")[0] for s in _fact_sites(src)] == ["2", "3", "4", "5", "6", "7", "8"]
+
+
+def test_the_service_only_composes() -> None:
+    # gcs/service.py is the shell over its collaborators (gcs/service_*.py, gcs/mesh/): it had
+    # grown to eight jobs in 642 lines; a shell that only composes fits in 250.
+    service = REPO / "gcs" / "service.py"
+    lines = len(service.read_text(encoding="utf-8").splitlines())
+    assert 50 < lines <= 250, (
+        f"{service.relative_to(REPO)}: {lines} lines (at most 250: one job, one module)"
+    )
