@@ -1,4 +1,5 @@
-"""Helpers for tests that run ``oceano`` processes: free ports and a process that always stops."""
+"""Helpers for tests that run ``oceano`` processes: ports nobody else draws, a process that always
+stops, and one deadline loop (:func:`wait_until`) for every wait on another process."""
 
 from __future__ import annotations
 
@@ -11,10 +12,55 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from gcs.demo import free_udp_port  # noqa: F401 (re-exported for the tests)
+import fcntl
+import itertools
+import tempfile
 
 REPO = Path(__file__).resolve().parents[1]
 PY = [sys.executable, "-m", "gcs.cli"]
+
+#: The ports the tests hand out: below the kernel's ephemeral range (32768-60999 on Linux), so no
+#: socket bound to port 0 anywhere on the machine is given one of them between the test's choice
+#: and the process's bind; a lock file per port keeps two xdist workers from choosing the same one.
+PORT_RANGE = range(20000, 32000)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "oceano-test-ports"
+_held: dict[int, object] = {}  # port -> its open, locked file, held until this process ends
+_START = (os.getpid() * 97) % len(PORT_RANGE)  # workers start apart, so they seldom try the same lock
+_next = itertools.cycle(itertools.chain(PORT_RANGE[_START:], PORT_RANGE[:_START]))
+
+
+def _bindable(port: int) -> bool:
+    for kind in (socket.SOCK_DGRAM, socket.SOCK_STREAM):
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return False
+    return True
+
+
+def free_port() -> int:
+    """A port in :data:`PORT_RANGE` free for UDP and TCP on 127.0.0.1, and this process's alone
+    across the test workers (its lock file stays locked until the worker exits)."""
+    _LOCK_DIR.mkdir(exist_ok=True)
+    for _ in range(len(PORT_RANGE)):
+        port = next(_next)
+        if port in _held:
+            continue
+        lock = open(_LOCK_DIR / f"{port}.lock", "w")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        if _bindable(port):
+            _held[port] = lock
+            return port
+        lock.close()
+    raise RuntimeError(f"no free port in {PORT_RANGE}")
+
+
+free_udp_port = free_tcp_port = free_port
 
 
 def leg_mission(*points_m: tuple[float, float], name: str | None = None) -> str:

@@ -14,11 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.demo import free_tcp_port
+from tests.procs import PY, REPO, free_tcp_port, free_udp_port
 from planner import bundled_mission_path
 from simulator.fleet import SimFleet, mission_complete
 from simulator.vehicle.state import Following
-from tests.procs import PY, REPO, free_udp_port
 
 pytestmark = pytest.mark.e2e
 

@@ -22,8 +22,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.bus import BusConfig, BusError, send_command
-from gcs.demo import free_tcp_port
-from tests.procs import PY, REPO, free_udp_port
+from tests.procs import PY, REPO, free_tcp_port, free_udp_port
 
 pytestmark = pytest.mark.e2e
 WAIT_S = 30.0

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dialect.signing import create_key_file
-from gcs.demo import Processes, free_udp_port
+from gcs.demo import Processes
+from tests.procs import free_udp_port
 
 SPEED = 5.0
 PY = [sys.executable, "-m", "gcs.cli"]

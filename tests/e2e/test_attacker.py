@@ -9,31 +9,22 @@ while forged frames go on the radio.
 from __future__ import annotations
 
 import json
-import os
 import select
 import socket
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
+import pytest
 
 from dialect._generated import oceano as mav
 from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, Result
 from dialect.signing import create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
 from simulator.vehicle import RoverMode
+from tests.procs import free_udp_port, sim_process, wait_until
 
-REPO = Path(__file__).resolve().parents[2]
 OTHER_KEY = bytes(range(7, 39))
 HOLD, AUTO = int(RoverMode.HOLD), int(RoverMode.AUTO)
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _cmd(command: int, *params: float):
@@ -97,6 +88,17 @@ class Link:
         self.frames += got
         return got
 
+    def heartbeats(self, n: int, wall_s: float = 30.0) -> list[Frame]:
+        """Frames from the boat until its ``n``-th HEARTBEAT (at 1 Hz of its clock): judged by
+        count, not by how many a wall-clock window held on a loaded machine."""
+        count = 0
+
+        def nth(frame: Frame) -> bool:
+            nonlocal count
+            count += frame.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT
+            return count >= n
+        return self.collect(wall_s, until=nth)
+
     def heard(self, wall_s: float, until) -> bool:
         """Whether a frame for which ``until(frame)`` holds comes within ``wall_s``."""
         got = self.collect(wall_s, until)
@@ -117,28 +119,34 @@ def _is_ack(command: int, result: int):
                       and f.message.result == result)
 
 
+@pytest.mark.e2e
 def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
     key_file = tmp_path / "fleet.key"
     key = create_key_file(key_file)
-    port = _free_udp_port()
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", "sim", "--boats", "1", "--gcs",
-                             f"udpin:127.0.0.1:{port}", "--speed", "5", "--signing-key", str(key_file),
-                             "--duration", "3000", "--json"], cwd=REPO, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    port = free_udp_port()
+    with sim_process("--boats", "1", "--gcs", f"udpin:127.0.0.1:{port}", "--speed", "5", "--signing-key",
+                     str(key_file), "--duration", "3000", "--json") as proc:
+        out, err = _attack(proc, port, key, sent := {"unsigned": 0, "bad_signature": 0, "replay": 0})
+    assert proc.returncode == 0, err
+    summary = json.loads(out.strip().splitlines()[-1])
+    (boat,) = summary["boats"]
+    assert boat["rejected_unsigned"] == sent["unsigned"]
+    assert boat["rejected_bad_signature"] == sent["bad_signature"]
+    assert boat["rejected_replay"] == sent["replay"]
+
+
+def _attack(proc, port: int, key: bytes, sent: dict[str, int]) -> tuple[str, str]:
+    """The attack and the genuine GCS's commands on the boat at ``port``; the sim's output after it stops."""
     link = Link(port)
     gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key)
     hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
-    sent = {"unsigned": 0, "bad_signature": 0, "replay": 0}
     try:
         # Reach the boat: it answers whoever spoke last, once it has been spoken to (its streams at
         # once; its HEARTBEAT 5 simulated s after the first beacon of a GCS that offers no join window).
-        started = time.monotonic()
-        while time.monotonic() - started < 40.0 and proc.poll() is None:  # the sim imports for seconds
+        def answered() -> bool:
             link.send(link.gcs, [gcs.encode(hb)])
-            if link.heard(0.1, lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT):
-                break
+            return link.heard(0.1, lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT)
+        wait_until(answered, "the SITL boat's first HEARTBEAT", [proc], timeout_s=40.0)  # the sim imports for seconds
         assert _heartbeats(link.frames), "the SITL boat never answered"
 
         # The attack: unsigned, then signed with another key.
@@ -148,8 +156,8 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         sent["unsigned"] += len(unsigned)
         sent["bad_signature"] += len(foreign)
         link.send(link.gcs, [gcs.encode(hb)])
-        after = link.collect(1.5)
-        assert len(_heartbeats(after)) >= 3
+        after = link.heartbeats(6)  # 5 s of the boat's clock
+        assert len(_heartbeats(after)) == 6
         assert all(state == (False, HOLD) for state in _heartbeats(after))
         assert not any(f.msgid in (mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK, mav.MAVLINK_MSG_ID_MISSION_REQUEST_INT,
                                    mav.MAVLINK_MSG_ID_MISSION_ACK, mav.MAVLINK_MSG_ID_COMMAND_ACK) for f in after)
@@ -173,8 +181,8 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
         link.send(link.gcs, [arm])
         sent["replay"] += 3
         link.send(link.gcs, [gcs.encode(hb)])
-        after = link.collect(1.5)
-        assert len(_heartbeats(after)) >= 3 and all(s == (False, HOLD) for s in _heartbeats(after))
+        after = link.heartbeats(6)  # 5 s of the boat's clock
+        assert len(_heartbeats(after)) == 6 and all(s == (False, HOLD) for s in _heartbeats(after))
         assert not any(_is_ack(mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_RESULT_ACCEPTED)(f) for f in after)
         forged_acks = [PathAck.from_mavlink(f.message).path_id for f in link.frames
                        if f.msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK]
@@ -182,13 +190,7 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
     finally:
         link.close()
         proc.terminate()
-        out, err = proc.communicate(timeout=30)
-    assert proc.returncode == 0, err
-    summary = json.loads(out.strip().splitlines()[-1])
-    (boat,) = summary["boats"]
-    assert boat["rejected_unsigned"] == sent["unsigned"]
-    assert boat["rejected_bad_signature"] == sent["bad_signature"]
-    assert boat["rejected_replay"] == sent["replay"]
+    return proc.communicate(timeout=30)
 
 
 def test_signed_gcs_completes_a_mission_while_an_attacker_injects_forged_frames() -> None:

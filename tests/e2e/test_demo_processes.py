@@ -14,8 +14,8 @@ import math
 import pytest
 
 from dialect._generated import oceano as mav
-from tests.procs import mavlink_listener
-from gcs.demo import DemoConfig, free_tcp_port, run_demo
+from tests.procs import free_tcp_port, mavlink_listener
+from gcs.demo import DemoConfig, run_demo
 from gcs.replay import replay_states
 from gcs.service import core_config
 from gcs.config import GcsConfig

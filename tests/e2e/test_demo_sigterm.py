@@ -14,8 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.demo import free_tcp_port
-from tests.procs import PY, REPO, wait_until
+from tests.procs import PY, REPO, free_tcp_port, wait_until
 
 pytestmark = pytest.mark.e2e
 #: The demo's children must all be gone this long after the SIGTERM (s): each stops on SIGINT in

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs.demo import DemoConfig, free_tcp_port, run_demo
+from gcs.demo import DemoConfig, run_demo
+from tests.procs import free_tcp_port
 from gcs.demo.survey import read_book
 from planner.survey_cover import ALONG_LINE_RAD
 

@@ -15,8 +15,7 @@ from pathlib import Path
 import pytest
 
 from gcs.bus import BusConfig, FleetBus, send_command
-from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY, leg_mission, mavlink_listener, read_states
+from tests.procs import PY, free_tcp_port, free_udp_port, leg_mission, mavlink_listener, read_states
 
 pytestmark = pytest.mark.e2e
 

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY, leg_mission
+from tests.procs import PY, free_tcp_port, free_udp_port, leg_mission
 
 pytestmark = pytest.mark.e2e
 

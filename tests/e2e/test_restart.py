@@ -11,9 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import PY, free_tcp_port, free_udp_port, leg_mission, read_states
 from gcs.tlog import read_tlog
-from tests.procs import PY, leg_mission, read_states
 
 pytestmark = pytest.mark.e2e
 

@@ -21,9 +21,8 @@ import pytest
 
 from dialect._generated import oceano as mav
 from dialect.stream import Frame, FrameParser
-from gcs.demo import free_udp_port
+from tests.procs import free_udp_port, leg_mission, oceano_process, read_states, wait_until
 from gcs.tlog import read_tlog
-from tests.procs import leg_mission, oceano_process, read_states, wait_until
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(420)]
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import pytest
 
-from tests.procs import mavlink_listener
-from gcs.demo import DemoConfig, free_tcp_port, run_demo
+from tests.procs import free_tcp_port, mavlink_listener
+from gcs.demo import DemoConfig, run_demo
 
 pytestmark = pytest.mark.e2e
 

@@ -12,7 +12,7 @@ import pytest
 import zenoh
 
 from gcs.bus import BusConfig, BusConfigError, BusOpenError, CommandTimeout, FleetBus, send_command
-from gcs.demo import free_tcp_port
+from tests.procs import free_tcp_port
 
 
 @pytest.fixture()

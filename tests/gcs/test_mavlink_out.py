@@ -13,7 +13,7 @@ from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig
-from gcs.demo import free_udp_port
+from tests.procs import free_udp_port
 from gcs.mavlink_out import PeerAdmitted, PeerEvicted, PeerForgotten, PeerRefused, PeerTable
 from gcs.service import GcsService
 

@@ -18,7 +18,7 @@ from gcs.bus import BusConfig, FleetBus
 from gcs.config import GcsConfig, LinkConfig
 from gcs.replay import replay_states
 from gcs.service import GcsService
-from gcs.demo import free_tcp_port
+from tests.procs import free_tcp_port
 
 
 async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -> tuple[GcsService, list]:

@@ -20,7 +20,7 @@ from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import BusConfig, FleetBus, send_command
 from gcs.config import GcsConfig, LinkConfig
-from gcs.demo import free_tcp_port
+from tests.procs import free_tcp_port
 from gcs.service import GcsService
 
 SYSID = 5

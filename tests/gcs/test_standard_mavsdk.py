@@ -11,7 +11,7 @@ import pytest
 
 from dialect._generated import oceano as mav
 from dialect.stream import Encoder
-from gcs.demo import free_udp_port
+from tests.procs import free_udp_port
 from gcs.standard import MAVSDK_DEFAULT_TIMEOUT_S, StandardError, set_transfer_timeout, transfer_timeout_s
 
 

@@ -14,12 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import PY, free_tcp_port, free_udp_port, wait_until
 from gcs.survey import from_record
 from planner import GeoOrigin, to_geodetic
 from planner.survey_cover import cross_track_stats
 from planner.survey_io import resolve_area
-from tests.procs import PY, wait_until
 
 pytestmark = pytest.mark.e2e
 SPEED = 10.0

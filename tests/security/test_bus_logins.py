@@ -16,8 +16,7 @@ import pytest
 
 from gcs.bus import BusConfig, BusConfigError, BusOpenError, FleetBus, send_command
 from gcs.bus.gate import LoginThrottle
-from gcs.demo import free_tcp_port
-from tests.procs import wait_until
+from tests.procs import free_tcp_port, wait_until
 
 FLEET = "logins"
 ATTEMPTS = 200

@@ -19,7 +19,7 @@ import pytest
 import zenoh
 
 from gcs.bus import BusConfig, BusConfigError, BusOpenError, FleetBus, send_command
-from gcs.demo import free_tcp_port
+from tests.procs import free_tcp_port
 
 FLEET = "tls"
 PASSWORD = "op-secret-7f3a9c"

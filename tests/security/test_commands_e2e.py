@@ -18,7 +18,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.bus import BusConfig, send_command
-from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import free_tcp_port, free_udp_port
 from tests.gcs.test_commands import _fuzz_request
 
 pytestmark = pytest.mark.e2e

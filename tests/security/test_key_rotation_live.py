@@ -35,7 +35,7 @@ def _keys(*args: str) -> None:
 
 @pytest.mark.timeout(240)
 def test_keys_rotate_and_retire_on_sighup_while_a_boat_streams(tmp_path: Path) -> None:
-    from gcs.demo import free_tcp_port
+    from tests.procs import free_tcp_port
 
     fleet, boats = tmp_path / "fleet.key", tmp_path / "boats"
     boats.mkdir()

@@ -20,9 +20,8 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.bus import BusConfig, send_command
-from gcs.demo import free_tcp_port, free_udp_port
+from tests.procs import free_tcp_port, free_udp_port, oceano_process, wait_until
 from planner.mission import BUNDLED_MISSIONS, bundled_mission_path
-from tests.procs import oceano_process, wait_until
 
 pytestmark = pytest.mark.e2e
 #: A refusal must come this fast (s): it is decided by a stat, no read is waited for (a loaded CI

@@ -24,7 +24,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.config import GcsConfig, LinkConfig
-from gcs.demo import free_udp_port
+from tests.procs import free_udp_port
 from gcs.service import GcsService
 from gcs.store import Store
 

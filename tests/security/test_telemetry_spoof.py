@@ -23,8 +23,7 @@ from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY, leg_mission
+from tests.procs import PY, free_tcp_port, free_udp_port, leg_mission
 
 pytestmark = pytest.mark.e2e
 OTHER_KEY = bytes(range(7, 39))

@@ -19,8 +19,7 @@ from urllib.parse import urlsplit
 
 import pytest
 
-from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import leg_mission, oceano_process, wait_until
+from tests.procs import free_tcp_port, free_udp_port, leg_mission, oceano_process, wait_until
 
 pytestmark = pytest.mark.e2e
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from gcs.cli import main
-from gcs.demo import free_tcp_port
+from tests.procs import free_tcp_port
 
 
 @pytest.mark.parametrize("args, words", [

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.demo import free_tcp_port
-from tests.procs import oceano_process
+from tests.procs import free_tcp_port, oceano_process
 
 pytestmark = pytest.mark.e2e
 

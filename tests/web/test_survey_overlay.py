@@ -16,8 +16,7 @@ import shutil
 
 import pytest
 
-from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import oceano_process, wait_until
+from tests.procs import free_tcp_port, free_udp_port, oceano_process, wait_until
 from tests.web.test_feed import _survey_book
 
 pytestmark = pytest.mark.e2e
