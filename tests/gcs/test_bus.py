@@ -45,16 +45,14 @@ from gcs.bus import (
     zenoh_reason,
 )
 from gcs.errors import GcsError
+from tests.procs import free_tcp_port
 
 WAIT_S = 10.0  # upper bound for anything that should take milliseconds
 
 
 def free_endpoint() -> str:
-    """A TCP endpoint on a port that was free a moment ago."""
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    return f"tcp/127.0.0.1:{port}"
+    """A TCP endpoint on a port of :func:`tests.procs.free_tcp_port` (nobody else draws it)."""
+    return f"tcp/127.0.0.1:{free_tcp_port()}"
 
 
 class Collector:

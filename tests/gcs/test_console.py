@@ -6,6 +6,7 @@ loopback port, and read the console's ``--json`` lines as they come.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import queue
@@ -21,6 +22,7 @@ from hypothesis import strategies as st
 from gcs.bus import BusConfig, FleetBus
 from gcs.console import FleetView, compass_deg, fleets_on_bus
 from tests.gcs.test_bus import free_endpoint
+from tests.procs import wait_until
 
 WAIT_S = 15.0
 
@@ -210,8 +212,7 @@ def test_console_json_gets_the_fleet_then_every_put(proc_cleanup):
             bus.declare_alive(sysid)
             bus.put_state(sysid, _state(sysid, n=-1))
         proc = subprocess.Popen(
-            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json",
-                    "--duration", "6"),
+            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json"),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         proc_cleanup.append(proc)
         reader = LineReader(proc)
@@ -230,8 +231,11 @@ def test_console_json_gets_the_fleet_then_every_put(proc_cleanup):
         bus.undeclare_alive(2)
         assert reader.until(
             lambda r: any(x.get("alive") is False and "/2/alive" in x["key"] for x in r), records)
+        # Stopped once everything came, not by a --duration that a loaded machine may outrun
+        # (test_console_json_of_an_absent_fleet... holds --duration): SIGTERM still flushes it.
+        proc.terminate()
         assert reader.to_eof(records)
-        assert proc.wait(WAIT_S) == 0  # --duration ended it
+        assert proc.wait(WAIT_S) == 0
     subs = _states(records, "sub")
     for sysid in (1, 2, 3):
         assert [p["n"] for p in subs if p["sysid"] == sysid] == list(range(rounds))
@@ -249,8 +253,7 @@ def test_console_reconnects_when_the_router_comes_back(proc_cleanup):
         bus.declare_alive(7)
         bus.put_state(7, _state(7, n=0))
         proc = subprocess.Popen(
-            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json",
-                    "--duration", "12"),
+            _oceano("console", "--connect", endpoint, "--fleet", "t", "--json"),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         proc_cleanup.append(proc)
         reader = LineReader(proc)
@@ -263,13 +266,14 @@ def test_console_reconnects_when_the_router_comes_back(proc_cleanup):
         again.put_path(7, {"points": [[0, 0], [9, 9]], "active_index": 0})
         again.declare_alive(7)
         assert reader.until(lambda r: any(x["key"].endswith("/path") for x in r), records)
-        n = 1
-        deadline = time.monotonic() + WAIT_S
-        while not reader.until(lambda r: any(p.get("n", 0) >= 1 for p in _states(r, "sub")),
-                               records, timeout_s=0.1):
-            again.put_state(7, _state(7, n=n))
-            n += 1
-            assert time.monotonic() < deadline
+        puts = itertools.count(1)
+
+        def state_heard() -> bool:
+            if reader.until(lambda r: any(p.get("n", 0) >= 1 for p in _states(r, "sub")), records, timeout_s=0.1):
+                return True
+            again.put_state(7, _state(7, n=next(puts)))
+            return False
+        wait_until(state_heard, "a state put after the router came back", [proc], timeout_s=WAIT_S)
         assert reader.until(
             lambda r: [x.get("alive") for x in r if x["via"] == "liveliness"][-1] is True,
             records)
