@@ -126,6 +126,19 @@ def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+async def wait_until_async(pred, what: str, timeout_s: float = 30.0):
+    """:func:`wait_until` inside an event loop: ``pred()``'s first true value, polled every 0.02 s
+    while the loop runs the code under test."""
+    import asyncio
+
+    end = time.monotonic() + timeout_s
+    while not (value := pred()):
+        if time.monotonic() >= end:
+            raise AssertionError(f"timed out waiting for {what}")
+        await asyncio.sleep(0.02)  # polling a condition, and letting the service run
+    return value
+
+
 def sim_process(*args: str) -> contextlib.AbstractContextManager[subprocess.Popen]:
     """``python -m gcs.cli sim ARGS`` with its output on pipes; stopped on exit, whatever happened."""
     return oceano_process("sim", *args)

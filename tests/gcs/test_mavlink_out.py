@@ -13,7 +13,7 @@ from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig
-from tests.procs import free_udp_port
+from tests.procs import free_udp_port, wait_until_async
 from gcs.mavlink_out import PeerAdmitted, PeerEvicted, PeerForgotten, PeerRefused, PeerTable
 from gcs.service import GcsService
 
@@ -157,30 +157,42 @@ def test_udpin_answers_a_ground_station_only_and_stops_after_silence() -> None:
             s.setblocking(False)
             s.sendto(b"\x00", ("127.0.0.1", out_port))
             scanners.append(s)
-        gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        gcs.bind(("127.0.0.1", 0))
-        gcs.setblocking(False)
-        await asyncio.sleep(1.2)  # two MAVLink-out periods and more
-        assert sum(len(drain(s)) for s in scanners) == 0
-        assert service._mav_out_peers.stats.refused == 300 and len(service._mav_out_peers) == 0
+        def client() -> tuple[socket.socket, FrameParser, list[Frame]]:
+            c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            c.bind(("127.0.0.1", 0))
+            c.setblocking(False)
+            return c, FrameParser(datagram=True), []
 
-        gcs.sendto(_gcs_heartbeat(), ("127.0.0.1", out_port))
-        await asyncio.sleep(1.2)
-        parser = FrameParser(datagram=True)
-        frames = [e for d in drain(gcs) for e in parser.feed(d) if isinstance(e, Frame)]
-        assert {f.sysid for f in frames} == {7}
-        assert "HEARTBEAT" in {f.message.msgname for f in frames}
+        def heard(c) -> list[Frame]:
+            sock, parser, frames = c
+            frames += [e for d in drain(sock) for e in parser.feed(d) if isinstance(e, Frame)]
+            return frames
+
+        def heartbeats(c) -> int:
+            return sum(f.message.msgname == "HEARTBEAT" for f in heard(c))
+
+        # Judged by what an admitted client hears, not by sleeping: two of its HEARTBEATs (two
+        # MAVLink-out periods) while nothing reached the refused scanners.
+        await wait_until_async(lambda: service._mav_out_peers.stats.refused == 300, "300 refusals")
+        gcs = client()
+        gcs[0].sendto(_gcs_heartbeat(), ("127.0.0.1", out_port))
+        await wait_until_async(lambda: heartbeats(gcs) >= 2, "two MAVLink-out periods to the ground station")
+        assert sum(len(drain(s)) for s in scanners) == 0
+        assert service._mav_out_peers.stats.refused == 300 and len(service._mav_out_peers) == 1
+        assert {f.sysid for f in heard(gcs)} == {7}
 
         offset[0] += 6.0  # silent past SILENCE_S: forgotten at the next period
-        await asyncio.sleep(0.7)
-        drain(gcs)  # what was on its way before
-        await asyncio.sleep(1.2)
-        assert drain(gcs) == []
-        assert service._mav_out_peers.stats.forgotten == 1 and len(service._mav_out_peers) == 0
+        await wait_until_async(lambda: service._mav_out_peers.stats.forgotten == 1, "the silent station forgotten")
+        heard(gcs).clear()  # what was on its way before
+        other = client()  # a station that speaks now: what it hears counts the periods that pass
+        other[0].sendto(_gcs_heartbeat(Encoder(254, 190)), ("127.0.0.1", out_port))
+        await wait_until_async(lambda: heartbeats(other) >= 2, "two MAVLink-out periods after the forgetting")
+        assert heard(gcs) == []
+        assert service._mav_out_peers.stats.forgotten == 1 and len(service._mav_out_peers) == 1
         assert sum(len(drain(s)) for s in scanners) == 0
         stop.set()
         await task
-        for s in scanners + [gcs, boat]:
+        for s in scanners + [gcs[0], other[0], boat]:
             s.close()
 
     asyncio.run(main())
