@@ -18,7 +18,7 @@ from gcs.bus import BusConfig, FleetBus
 from gcs.config import GcsConfig, LinkConfig
 from gcs.replay import replay_states
 from gcs.service import GcsService
-from tests.procs import free_tcp_port
+from tests.procs import free_tcp_port, wait_until_async
 
 
 async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -> tuple[GcsService, list]:
@@ -44,11 +44,12 @@ async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -
             # Warm up until the subscription has reached the router (it propagates asynchronously).
             warm = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             warm_enc = Encoder(9, 1)
-            for k, sample in enumerate(realistic_samples(100)):
-                warm.sendto(warm_enc.encode(sample), (host, port))
-                await asyncio.sleep(0.05)
-                if "oceano/t/vessel/9/state" in received:
-                    break
+            warm_samples = iter(realistic_samples(100_000))
+
+            def warmed() -> bool:
+                warm.sendto(warm_enc.encode(next(warm_samples)), (host, port))
+                return "oceano/t/vessel/9/state" in received
+            await wait_until_async(warmed, "the subscription at the router")
             warm.close()
             received.pop("oceano/t/vessel/9/state", None)
             samples = realistic_samples(60)
@@ -58,17 +59,21 @@ async def _scenario(tmp_path: Path, zport: int, out_port: int, received: dict) -
                     batch = dm.SampleBatch(tuple(samples[k:k + 5]))
                     s.sendto(encs[sysid].encode(batch), (host, port))
                     s.sendto(b"\xfd\x05garbage", (host, port))  # bad input on the same link
-                await asyncio.sleep(0.15)  # 12 batches over 1.8 s: at least one whole 1 s cycle
+                await asyncio.sleep(0.15)  # the batches spread over more than one 1 s cycle
+
+            def uplink_names() -> set[str]:  # what the boats heard so far
                 for s in boats.values():
                     while True:
                         try:
                             uplink.append(s.recv(512))
                         except BlockingIOError:
                             break
-            for _ in range(100):
-                if sum(len(v) for v in received.values()) >= 120:
-                    break
-                await asyncio.sleep(0.05)
+                return {e.message.msgname for d in uplink for e in FrameParser(datagram=True).feed(d)
+                        if isinstance(e, Frame)}
+            await wait_until_async(lambda: {"HEARTBEAT", "OCEANO_ORIGIN", "OCEANO_JOIN_WINDOW"} <= uplink_names(),
+                                   "the beacon, the join window and the origins on the uplink")
+            await wait_until_async(lambda: sum(len(received.get(f"oceano/t/vessel/{b}/state", ())) for b in boats) >= 120,
+                                   "every estimate on the bus")
             sub.undeclare()
             stop.set()
             await task
@@ -103,14 +108,15 @@ def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> N
         stop_reader.set()
         reader.join()
         out.close()
-    # Every estimate of both boats reached the Zenoh subscriber.
+    # Every estimate of both boats reached the Zenoh subscriber (vessel 9 warmed it up).
+    received.pop("oceano/t/vessel/9/state", None)
     assert {k: len(v) for k, v in received.items()} == {"oceano/t/vessel/1/state": 60, "oceano/t/vessel/2/state": 60}
     assert received["oceano/t/vessel/1/state"][-1]["schema"] == "oceano.state/1"
     assert service.core.stats["bad_frames"] >= 12
     # The boats heard the beacon and their setup uplink.
     names = {e.message.msgname for d in uplink for e in FrameParser(datagram=True).feed(d) if isinstance(e, Frame)}
-    # (within the run's ~1.8 s: the beacon, the join window, the origins; the link plans follow
-    # in the next cycle when the join window took the room of the second)
+    # (the beacon, the join window, the origins; the link plans follow in the next cycle when the
+    # join window took the room of the second)
     assert {"HEARTBEAT", "OCEANO_ORIGIN", "OCEANO_JOIN_WINDOW"} <= names, names
     # MAVLink out: one system per boat, positions from the fused state.
     systems = {f.sysid for f in frames if f.message.msgname == "HEARTBEAT"}
