@@ -1,4 +1,6 @@
-"""Two MAVLink networks through the real service: UDP links, the embedded Zenoh router, a command.
+"""Two MAVLink networks through the real service in-process: UDP links, the embedded Zenoh router,
+a command. The boats are scripted sockets (they send samples and acknowledge every setup frame,
+as a SITL boat does), not simulated boats: what is tested is the service's routing.
 
 System 5 sails on network 0 and, a different boat, on network 1: the GCS keeps them apart as
 vessels 5 and 1005 on Zenoh, and every uplink frame goes out on the vessel's own link, addressed
@@ -67,6 +69,10 @@ async def _run(zport: int) -> tuple[dict, dict, dict]:
             sub = session.declare_subscriber("oceano/n/vessel/*/state", lambda sample: states.setdefault(
                 str(sample.key_expr), []).append(json.loads(sample.payload.to_bytes())))
             samples = realistic_samples(600)
+            beacons_at_command = None  # network 0's beacons when the command reached network 1
+
+            def beacons(n: int) -> int:
+                return sum(f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT for f in heard[n])
             for k in range(0, 600, 5):  # until the command has gone out (2 s on an idle machine)
                 for n, s in boats.items():
                     # the two boats sail apart: network 1's is 500 m east
@@ -77,10 +83,11 @@ async def _run(zport: int) -> tuple[dict, dict, dict]:
                 if k == 100:  # the boats hold their slots by now: an operator holds vessel 1005
                     reply = await loop.run_in_executor(None, send_command, session, "n",
                                                        {"verb": "hold", "vessel": 1005}, 5.0)
-                if k > 100 and any(f.message.msgname == "COMMAND_LONG" for f in heard[1]):
-                    await asyncio.sleep(1.0)  # a cycle more: anything sent to network 0 arrives too
-                    drain()
-                    break
+                if beacons_at_command is None and k > 100 and any(
+                        f.message.msgname == "COMMAND_LONG" for f in heard[1]):
+                    beacons_at_command = beacons(0)
+                if beacons_at_command is not None and beacons(0) >= beacons_at_command + 2:
+                    break  # a whole cycle more on network 0 (two beacons): anything sent there arrived
             sub.undeclare()
         stop.set()
         await task
@@ -89,7 +96,7 @@ async def _run(zport: int) -> tuple[dict, dict, dict]:
     return states, heard, reply
 
 
-def test_one_system_id_on_two_networks_is_two_vessels_end_to_end() -> None:
+def test_one_system_id_on_two_networks_is_two_vessels_through_the_service() -> None:
     states, heard, reply = asyncio.run(_run(free_tcp_port()))
     a, b = states.get("oceano/n/vessel/5/state"), states.get("oceano/n/vessel/1005/state")
     assert a and b, sorted(states)
