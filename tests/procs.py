@@ -72,15 +72,18 @@ def leg_mission(*points_m: tuple[float, float], name: str | None = None) -> str:
 
 
 @contextlib.contextmanager
-def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.Popen]:
-    """``python -m gcs.cli ARGS``, output to ``log`` (or text pipes); terminated (then killed) on exit."""
+def oceano_process(*args: str, log: Path | None = None, err: Path | None = None) -> Iterator[subprocess.Popen]:
+    """``python -m gcs.cli ARGS``, output to ``log`` (or text pipes), its stderr to ``err`` if given
+    (else with the output); terminated (then killed) on exit, whatever happened."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     out = open(log, "w") if log is not None else subprocess.PIPE
+    errs = open(err, "w") if err is not None else subprocess.STDOUT if log is not None else subprocess.PIPE
     proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", *args], cwd=REPO, env=env, stdout=out,
-                            stderr=subprocess.STDOUT if log is not None else subprocess.PIPE, text=True)
-    if log is not None:
-        out.close()
+                            stderr=errs, text=True)
+    for f in (out, errs):
+        if hasattr(f, "close"):
+            f.close()
     try:
         yield proc
     finally:
@@ -95,6 +98,26 @@ def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.P
             if stream is not None:
                 stream.close()
 
+
+class ProcessGroup:
+    """Oceano processes started one by one as a test goes, every one stopped as
+    :func:`oceano_process` stops it by :meth:`stop` (or the end of a ``with`` block), whatever
+    happened: the one cleanup of the tests that run several processes."""
+
+    def __init__(self) -> None:
+        self._stack = contextlib.ExitStack()
+
+    def start(self, *args: str, log: Path | None = None, err: Path | None = None) -> subprocess.Popen:
+        return self._stack.enter_context(oceano_process(*args, log=log, err=err))
+
+    def stop(self) -> None:
+        self._stack.close()
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
 
 
 def read_states(path: Path) -> list[dict]:

@@ -15,61 +15,41 @@ from pathlib import Path
 import pytest
 
 from gcs.bus import BusConfig, FleetBus, send_command
-from tests.procs import PY, free_tcp_port, free_udp_port, leg_mission, mavlink_listener, read_states
+from tests.procs import PY, ProcessGroup, free_tcp_port, free_udp_port, leg_mission, mavlink_listener, read_states, wait_until
 
 pytestmark = pytest.mark.e2e
 
 FLEET = "mesh"
 
 
-def _start(args: list[str], log: Path) -> subprocess.Popen:
-    return subprocess.Popen(PY + args, stdout=open(log, "w"), stderr=subprocess.STDOUT)
-
-
-def _stop(procs: list[subprocess.Popen]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(15)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
+def _start(group: ProcessGroup, args: list[str], log: Path) -> subprocess.Popen:
+    return group.start(*args, log=log)
 
 
 def _up(log: Path, procs: list[subprocess.Popen]) -> None:
     """Until the GCS writing ``log`` says it is up (its router listens, its links are open)."""
-    _until(lambda: log.exists() and "GCS up" in log.read_text(), 30, procs, f"{log.name}: GCS up")
+    _until(lambda: log.exists() and "GCS up" in log.read_text(), 120, procs, f"{log.name}: GCS up")
 
 
 def _until(pred, timeout_s: float, procs: list[subprocess.Popen], what: str):
-    end = time.monotonic() + timeout_s
-    last = None
-    while time.monotonic() < end:
-        for p in procs:
-            assert p.poll() is None, f"{p.args[3:6]} exited with {p.returncode}"
-        last = pred()
-        if last:
-            return last
-        time.sleep(0.3)
-    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+    return wait_until(pred, what, procs, timeout_s=timeout_s)
 
 
 def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_network(tmp_path: Path) -> None:
     zport = free_tcp_port()
     router = f"tcp/127.0.0.1:{zport}"
     pa, pb, pc = free_udp_port(), free_udp_port(), free_udp_port()
+    group = ProcessGroup()  # stopped in the finally below
     procs = [
-        _start(["gcs", "--name", "alpha", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pa}",
+        _start(group, ["gcs", "--name", "alpha", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pa}",
                 "--zenoh-listen", router, "--time-scale", "5"], tmp_path / "alpha.log"),
     ]
     try:
         _up(tmp_path / "alpha.log", procs)  # alpha's router is up before bravo joins it
-        procs.append(_start(["gcs", "--name", "bravo", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pb}?network=1",
+        procs.append(_start(group, ["gcs", "--name", "bravo", "--fleet", FLEET, "--link", f"udpin:127.0.0.1:{pb}?network=1",
                              "--zenoh-connect", router, "--time-scale", "5"], tmp_path / "bravo.log"))
         for port in (pa, pb):  # five times faster on every clock: the boats and both GCS
-            procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "5",
+            procs.append(_start(group, ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "5",
                                  "--gcs-timeout", "30"], tmp_path / f"sim_{port}.log"))
         with FleetBus(BusConfig(fleet=FLEET, mode="client", connect=(router,), listen=())) as client:
             def status() -> dict | None:
@@ -120,7 +100,7 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
             # a third GCS claiming network 0 (alpha's) is refused before it opens a link
             charlie = subprocess.run(PY + ["gcs", "--name", "charlie", "--fleet", FLEET, "--link",
                                            f"udpin:127.0.0.1:{pc}", "--zenoh-connect", router, "--duration", "20"],
-                                     capture_output=True, text=True, timeout=60)
+                                     capture_output=True, text=True, timeout=180)
             assert charlie.returncode == 2, charlie.stderr
             assert "network 0: already owned by GCS 'alpha'" in charlie.stderr
             after = status()["result"]
@@ -128,11 +108,12 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
             assert [v["vessel"] for v in after["vessels"]] == [1, 2, 1001, 1002]
             assert after["gcs"]["alpha"]["mesh"]["commands_not_owned"] == 1
     finally:
-        _stop(procs)
+        group.stop()
 
 
 MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="takeover test")
 SPEED = 10.0
+TAKEOVER_BOUND_S = 3.0  # wall seconds from the kill -9 of the primary to the standby's takeover
 
 
 
@@ -141,6 +122,7 @@ def _last_by_vessel(states: list[dict]) -> dict[int, dict]:
     return {s["vessel"]: s for s in states}
 
 
+@pytest.mark.timeout(600)  # a loaded machine starts six processes slowly; nothing here is judged by it
 def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_completes(tmp_path: Path) -> None:
     with mavlink_listener() as (qgc_a, seen_a), mavlink_listener() as (qgc_b, seen_b):
         _takeover(tmp_path, qgc_a, seen_a, qgc_b, seen_b)
@@ -155,11 +137,12 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     relay_stats = tmp_path / "relay.json"
     common = ["--fleet", FLEET, "--link", f"udpout:127.0.0.1:{gcs_port}", "--time-scale", str(SPEED),
               "--mission", f"1:{mission}", "--mission", f"2:{mission}", "-v"]
-    relay = _start(["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
+    group = ProcessGroup()  # stopped in the finally below
+    relay = _start(group, ["link", "--boats-side", f"udpin:127.0.0.1:{boats_port}", "--gcs-side",
                     f"udpin:127.0.0.1:{gcs_port}", "--baud", str(9600 * SPEED), "--stats-json", str(relay_stats)],
                    tmp_path / "relay.log")
     # the standby hosts the Zenoh router: the mesh outlives the primary
-    standby = _start(["gcs", "--name", "bravo", "--standby-for", "alpha", "--zenoh-listen", router,
+    standby = _start(group, ["gcs", "--name", "bravo", "--standby-for", "alpha", "--zenoh-listen", router,
                       "--mavlink-out", f"udpout:127.0.0.1:{qgc_b}",
                       "--states-out", str(tmp_path / "bravo.jsonl"), "--summary-out", str(tmp_path / "bravo.json"),
                       *common], tmp_path / "bravo.log")
@@ -167,12 +150,20 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     primary = again = None
     try:
         _up(tmp_path / "bravo.log", procs)
-        primary = _start(["gcs", "--name", "alpha", "--zenoh-connect", router,
+        primary = _start(group, ["gcs", "--name", "alpha", "--zenoh-connect", router,
                           "--mavlink-out", f"udpout:127.0.0.1:{qgc_a}",
                           "--states-out", str(tmp_path / "alpha.jsonl"), *common], tmp_path / "alpha.log")
         procs.append(primary)
         _up(tmp_path / "alpha.log", procs)
-        procs.append(_start(["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{boats_port}", "--speed", str(SPEED),
+        # The console first (a loaded machine takes seconds to start it), so that the kill comes
+        # mid-mission: once a console was started after the quarter mark, and both missions had
+        # finished before it was up.
+        console_err = tmp_path / "console.err"
+        console = group.start("console", "--connect", router, "--fleet", FLEET, "--json",
+                              log=tmp_path / "console.jsonl", err=console_err)
+        procs.append(console)
+        _until(lambda: "owned by GCS 'alpha'" in console_err.read_text(), 120, procs, "the console sees alpha")
+        procs.append(_start(group, ["sim", "--boats", "2", "--gcs", f"udpout:127.0.0.1:{boats_port}", "--speed", str(SPEED),
                              "--gcs-timeout", "30"], tmp_path / "sim.log"))
 
         def progressed() -> dict | None:
@@ -181,11 +172,6 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
             return last if ok else None
 
         _until(progressed, 120, procs, "both missions a quarter done under the primary")
-        console_err = tmp_path / "console.err"
-        console = subprocess.Popen(PY + ["console", "--connect", router, "--fleet", FLEET, "--json"],
-                                   stdout=open(tmp_path / "console.jsonl", "w"), stderr=open(console_err, "w"))
-        procs.append(console)
-        _until(lambda: "owned by GCS 'alpha'" in console_err.read_text(), 30, procs, "the console sees alpha")
         assert {1, 2} <= set(seen_a) and not seen_b  # MAVLink out: the primary's only
         primary.kill()  # SIGKILL: no goodbye on the bus, its Zenoh session just ends
         primary.wait()
@@ -193,6 +179,7 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
         procs.remove(primary)
         before = _last_by_vessel(read_states(tmp_path / "alpha.jsonl"))
         held = {vid: s["mission"]["held_end"] for vid, s in before.items()}
+        assert not any(s["mission"].get("finished") for s in before.values()), before  # killed mid-mission
         path_ids = {vid: s["mission"]["path_id"] for vid, s in before.items()}
         assert all(h > 0 for h in held.values()), held
 
@@ -210,16 +197,21 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
 
         # the old primary comes back: it finds its network owned and does not transmit
         again = subprocess.run(PY + ["gcs", "--name", "alpha", "--zenoh-connect", router, "--duration", "20",
-                                     *common], capture_output=True, text=True, timeout=60)
+                                     *common], capture_output=True, text=True, timeout=180)
         assert again.returncode == 2, again.stderr
         assert "network 0: already owned by GCS 'bravo' (term 2)" in again.stderr
     finally:
-        _stop(procs)
+        group.stop()
     summary = json.loads((tmp_path / "bravo.json").read_text())
     mesh = summary["mesh"]
     assert mesh["role"] == "primary" and mesh["term"] == 2 and mesh["takeovers"] == 1
-    print(f"\ntakeover {mesh['took_over_wall_s'] - killed_at:+.3f} s, the standby's first beacon "
-          f"{mesh['first_beacon_wall_s'] - killed_at:+.3f} s after the kill -9 of the primary")
+    # The takeover follows the primary's Zenoh token, which goes with its TCP session when the
+    # kernel closes the socket of the killed process; the first beacon comes at the standby's next
+    # cycle (0.1 wall s at 10x). Measured: TAKEOVER_MEASURED; the bound leaves a loaded machine's stalls.
+    took_over_s, beacon_s = mesh["took_over_wall_s"] - killed_at, mesh["first_beacon_wall_s"] - killed_at
+    print(f"takeover {took_over_s:+.3f} s, first beacon {beacon_s:+.3f} s after the kill -9")
+    assert -0.1 <= took_over_s <= TAKEOVER_BOUND_S and took_over_s <= beacon_s <= TAKEOVER_BOUND_S + 1.0, (
+        took_over_s, beacon_s)
     vessels = {v["vessel"]: v for v in summary["vessels"]}
     assert sorted(vessels) == [1, 2]  # the same vessel ids as under the primary
     for vid, v in vessels.items():
