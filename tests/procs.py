@@ -149,6 +149,19 @@ def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def nth_frame(n: int, msgid: int):
+    """A predicate over frames that holds at the ``n``-th frame of ``msgid`` it is shown: to
+    collect a boat's frames up to its ``n``-th HEARTBEAT (a count of its clock's beats) rather
+    than for a wall-clock window."""
+    seen = 0
+
+    def pred(frame) -> bool:
+        nonlocal seen
+        seen += frame.msgid == msgid
+        return seen >= n
+    return pred
+
+
 async def wait_until_async(pred, what: str, timeout_s: float = 30.0):
     """:func:`wait_until` inside an event loop: ``pred()``'s first true value, polled every 0.02 s
     while the loop runs the code under test."""

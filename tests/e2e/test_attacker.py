@@ -21,7 +21,7 @@ from dialect.messages import WINDOW_LAST, WINDOW_NEW_PATH, PathAck, PathWindow, 
 from dialect.signing import create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
 from simulator.vehicle import RoverMode
-from tests.procs import free_udp_port, sim_process, wait_until
+from tests.procs import free_udp_port, nth_frame, sim_process, wait_until
 
 OTHER_KEY = bytes(range(7, 39))
 HOLD, AUTO = int(RoverMode.HOLD), int(RoverMode.AUTO)
@@ -91,13 +91,7 @@ class Link:
     def heartbeats(self, n: int, wall_s: float = 30.0) -> list[Frame]:
         """Frames from the boat until its ``n``-th HEARTBEAT (at 1 Hz of its clock): judged by
         count, not by how many a wall-clock window held on a loaded machine."""
-        count = 0
-
-        def nth(frame: Frame) -> bool:
-            nonlocal count
-            count += frame.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT
-            return count >= n
-        return self.collect(wall_s, until=nth)
+        return self.collect(wall_s, until=nth_frame(n, mav.MAVLINK_MSG_ID_HEARTBEAT))
 
     def heard(self, wall_s: float, until) -> bool:
         """Whether a frame for which ``until(frame)`` holds comes within ``wall_s``."""

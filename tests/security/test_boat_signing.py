@@ -15,7 +15,7 @@ from dialect.signing import create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
 from simulator.vehicle import RoverMode
 
-from tests.procs import free_udp_port, sim_process
+from tests.procs import free_udp_port, nth_frame, sim_process, wait_until
 
 pytestmark = pytest.mark.e2e
 YEAR_S = 365 * 86400.0
@@ -75,12 +75,11 @@ def test_a_key_holder_a_year_ahead_cannot_lock_the_gcs_out_of_a_sitl_boat(tmp_pa
                      "--signing-key", str(key_file), "--duration", "3000", "--json") as proc:
         peer, holder = Peer(port), Peer(port)
         try:
-            for _ in range(100):  # the boat answers whoever spoke last, once spoken to
+            def answered() -> bool:  # the boat answers whoever spoke last, once spoken to
                 peer.send(gcs.encode(HB))
-                if peer.collect(0.1, until=lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT):
-                    break
-            else:
-                pytest.fail("the SITL boat never answered")
+                return bool(peer.collect(0.1, until=lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT))
+            # (10 s were once too few for a loaded machine to start the sim)
+            wait_until(answered, "the SITL boat's first HEARTBEAT", [proc], timeout_s=60.0)
             contact = gcs.frames  # the heartbeats before it, the boat may not have been up to hear
             holder.send(rogue.encode(_set_mode(RoverMode.MANUAL)))
             holder.collect(0.5)
@@ -89,9 +88,9 @@ def test_a_key_holder_a_year_ahead_cannot_lock_the_gcs_out_of_a_sitl_boat(tmp_pa
             peer.collect(0.3)
             peer.send(gcs.encode(_set_mode(RoverMode.GUIDED)))
             got = peer.collect(5.0, until=_mode_ack)
-            for _ in range(5):
-                peer.send(gcs.encode(HB))
-                got += peer.collect(0.3)
+            # Five of the boat's heartbeats after the ack (its clock's beats, not a wall window).
+            peer.send(*[gcs.encode(HB) for _ in range(5)])
+            got += peer.collect(30.0, until=nth_frame(5, mav.MAVLINK_MSG_ID_HEARTBEAT))
         finally:
             peer.close()
             holder.close()
@@ -130,14 +129,15 @@ class _Stderr:
 
 
 def _command_until_acked(peer: Peer, enc: Encoder, mode: RoverMode) -> bool:
-    """Send ``mode`` signed by ``enc`` until the boat acknowledges it (accepted), up to 20 s."""
-    end = time.monotonic() + 20.0
-    while time.monotonic() < end:
+    """Send ``mode`` signed by ``enc`` until the boat acknowledges it (accepted), up to 60 s."""
+    def acked() -> bool:
         peer.send(enc.encode(_set_mode(mode)))
         got = peer.collect(0.5, until=_mode_ack)
-        if any(_mode_ack(f) and f.message.result == mav.MAV_RESULT_ACCEPTED for f in got):
-            return True
-    return False
+        return any(_mode_ack(f) and f.message.result == mav.MAV_RESULT_ACCEPTED for f in got)
+    try:
+        return wait_until(acked, f"an accepted {mode.name}", timeout_s=60.0)
+    except AssertionError:
+        return False
 
 
 @pytest.mark.timeout(120)
