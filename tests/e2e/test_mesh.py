@@ -207,9 +207,10 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     assert mesh["role"] == "primary" and mesh["term"] == 2 and mesh["takeovers"] == 1
     # The takeover follows the primary's Zenoh token, which goes with its TCP session when the
     # kernel closes the socket of the killed process; the first beacon comes at the standby's next
-    # cycle (0.1 wall s at 10x). Measured: TAKEOVER_MEASURED; the bound leaves a loaded machine's stalls.
+    # cycle (0.1 wall s at 10x). Measured at load 20 on 2 cores: +0.006 s and +0.108 s; the bound
+    # leaves a loaded machine's stalls (a scheduling pause of seconds) and fails a takeover that
+    # waits for a lease or a timeout instead of the token.
     took_over_s, beacon_s = mesh["took_over_wall_s"] - killed_at, mesh["first_beacon_wall_s"] - killed_at
-    print(f"takeover {took_over_s:+.3f} s, first beacon {beacon_s:+.3f} s after the kill -9")
     assert -0.1 <= took_over_s <= TAKEOVER_BOUND_S and took_over_s <= beacon_s <= TAKEOVER_BOUND_S + 1.0, (
         took_over_s, beacon_s)
     vessels = {v["vessel"]: v for v in summary["vessels"]}
