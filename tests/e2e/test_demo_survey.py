@@ -86,7 +86,8 @@ def _planned_stretches(states_jsonl) -> list[np.ndarray]:
 
 def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line_twice(tmp_path) -> None:
     cfg = DemoConfig(boats=4, survey=True, loss=0.05, speed=10.0, duration_s=2400.0, out=tmp_path,
-                     consoles=0, zenoh_port=free_tcp_port(), web_port=None)
+                     consoles=0, late_console=False, zenoh_port=free_tcp_port(), web_port=None)
+    # (no late console: test_demo_processes holds it; its 30 s ask timed out once at load 20)
     summary = run_demo(cfg, log=lambda m: None)
     survey = summary["survey"]
     assert summary["ended"] == "finished", summary["ended"]
