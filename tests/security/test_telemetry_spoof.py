@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import signal
 import socket
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -23,7 +21,7 @@ from dialect import messages as dm
 from dialect._generated import oceano as mav
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from tests.procs import PY, free_tcp_port, free_udp_port, leg_mission
+from tests.procs import PY, ProcessGroup, free_tcp_port, free_udp_port, leg_mission, wait_until
 
 pytestmark = pytest.mark.e2e
 OTHER_KEY = bytes(range(7, 39))
@@ -68,22 +66,20 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
     mission = tmp_path / "m.toml"
     mission.write_text(MISSION)
     port, zport = free_udp_port(), free_tcp_port()
-    states, gcs_log = tmp_path / "states.jsonl", open(tmp_path / "gcs.log", "wb")
-    gcs = subprocess.Popen(PY + ["gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen",
-                                 f"tcp/127.0.0.1:{zport}", "--states-out", str(states), "--time-scale", "10",
-                                 *keys, "--mission", f"1:{mission}"],
-                           stdout=subprocess.DEVNULL, stderr=gcs_log)
-    sim = subprocess.Popen(PY + ["sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10",
-                                 *keys, "--sign-telemetry"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    states = tmp_path / "states.jsonl"
     attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     attacker.bind(("127.0.0.1", 0))
     attacker.setblocking(False)
     sent, heard = 0, 0
-    status = None
-    try:
-        end = time.monotonic() + 90
-        while time.monotonic() < end:
+    with ProcessGroup() as group, attacker:
+        gcs = group.start("gcs", "--link", f"udpin:127.0.0.1:{port}", "--zenoh-listen", f"tcp/127.0.0.1:{zport}",
+                          "--states-out", str(states), "--time-scale", "10", *keys, "--mission", f"1:{mission}",
+                          log=tmp_path / "gcs.log")
+        sim = group.start("sim", "--boats", "1", "--gcs", f"udpout:127.0.0.1:{port}", "--speed", "10", *keys,
+                          "--sign-telemetry", log=tmp_path / "sim.log")
+
+        def attacked_until_finished() -> bool:
+            nonlocal sent, heard
             for f in forged:
                 attacker.sendto(f, ("127.0.0.1", port))
                 sent += 1
@@ -93,23 +89,10 @@ def _fly_under_attack(tmp_path: Path, keys: list[str], forged: list[bytes]) -> t
             except BlockingIOError:
                 pass
             got = _states(states)
-            if got and got[-1].get("mission", {}).get("finished"):
-                break
-            time.sleep(0.1)
-        assert gcs.poll() is None, f"the GCS exited: {(tmp_path / 'gcs.log').read_text()[-2000:]}"
+            return bool(got) and bool(got[-1].get("mission", {}).get("finished"))
+        wait_until(attacked_until_finished, "the mission finished under attack", [gcs, sim], timeout_s=240)
         reply = send_command(BusConfig.client([f"tcp/127.0.0.1:{zport}"]), None, {"verb": "status"}, 10.0)
         status = reply["result"]
-    finally:
-        attacker.close()
-        for p in (sim, gcs):
-            p.send_signal(signal.SIGINT)
-        for p in (sim, gcs):
-            try:
-                p.wait(30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(10)
-        gcs_log.close()
     return _states(states), sent, heard, status
 
 
