@@ -4,17 +4,16 @@ stops, and one deadline loop (:func:`wait_until`) for every wait on another proc
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import itertools
 import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
-
-import fcntl
-import itertools
-import tempfile
 
 REPO = Path(__file__).resolve().parents[1]
 PY = [sys.executable, "-m", "gcs.cli"]
