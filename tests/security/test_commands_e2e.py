@@ -9,7 +9,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 import zenoh
@@ -18,7 +17,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.bus import BusConfig, send_command
-from tests.procs import free_tcp_port, free_udp_port
+from tests.procs import free_tcp_port, free_udp_port, wait_until
 from tests.gcs.test_commands import _fuzz_request
 
 pytestmark = pytest.mark.e2e
@@ -39,14 +38,14 @@ def test_killer_commands_huge_and_deep_payloads_and_fuzz_get_typed_errors_and_th
             def ask(payload, timeout_s: float = 10.0) -> dict:
                 return send_command(session, "default", payload, timeout_s)
 
-            for _ in range(300):  # until the GCS serves commands and knows vessel 1
+            def serving() -> bool:  # the GCS serves commands and knows vessel 1
                 for b in dm.split_batches(realistic_samples(5), 5):
                     boat.sendto(enc.encode(b), ("127.0.0.1", port))
                 try:
-                    if ask({"verb": "status"}, 1.0)["result"]["vessels"]:
-                        break
+                    return bool(ask({"verb": "status"}, 1.0)["result"]["vessels"])
                 except Exception:
-                    time.sleep(0.1)
+                    return False  # not serving yet: the next poll asks again
+            wait_until(serving, "the GCS serving commands, vessel 1 known", [gcs], timeout_s=120.0)
             errors = []
             for bad in ({"verb": "set_rates", "rate_hz": 0.001}, {"verb": "set_rates", "rate_hz": 1e9},
                         {"verb": "assign", "vessel": 1, "waypoints": [[0, 0], [3e7, 0]]},
