@@ -22,7 +22,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.bus import BusConfig, BusError, send_command
-from tests.procs import PY, REPO, free_tcp_port, free_udp_port
+from tests.procs import PY, REPO, free_tcp_port, free_udp_port, wait_until
 
 pytestmark = pytest.mark.e2e
 WAIT_S = 30.0
@@ -163,19 +163,19 @@ def test_quiet_gcs_says_nothing_of_what_happens() -> None:
             as session:
         def vessels(**request) -> list:
             try:
-                return send_command(session, "default", {"verb": "status", **request}, 1.0)["result"]["vessels"]
+                reply = send_command(session, "default", {"verb": "status", **request}, 1.0)
+                return reply["result"]["vessels"] if reply["ok"] else []  # not serving yet either
             except BusError:  # not serving commands yet
                 return []
 
-        deadline = time.monotonic() + WAIT_S
         with boat(gcs.port):
-            while not vessels() and time.monotonic() < deadline:  # until the GCS knows the boat
-                time.sleep(0.05)
+            wait_until(vessels, "the GCS knows the boat", [gcs.proc], timeout_s=WAIT_S)
         assert [v["vessel"] for v in vessels()] == [1]
-        # until it is lost, and more than a summary period (30 GCS s = 3 s) after the start
-        while not ((v := vessels(vessel=1)[0])["lost"] and v["last_seen_s"] > 35) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert v["lost"] and v["last_seen_s"] > 35
+
+        def lost_long() -> dict | None:  # lost, and more than a summary period (30 GCS s = 3 s) after the start
+            v = (vessels(vessel=1) or [{}])[0]
+            return v if v.get("lost") and v["last_seen_s"] > 35 else None
+        wait_until(lost_long, "vessel 1 lost more than 35 GCS s", [gcs.proc], timeout_s=WAIT_S)
         assert gcs.stop() == []
 
 
