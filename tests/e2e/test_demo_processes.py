@@ -88,6 +88,11 @@ def test_replaying_the_tlog_reproduces_the_fused_states(demo) -> None:
     live = [p for p in live if p["schema"] == "oceano.state/1"]
     replayed = list(replay_states(cfg.out / "gcs.tlog", core_config(GcsConfig(fleet="demo"))))
     assert len(replayed) == len(live)
-    for a, b in zip(live, replayed):
-        assert (a["sysid"], a["t_s"]) == (b["sysid"], b["t_s"])
-        assert abs(a["x_m"] - b["x_m"]) <= 2e-3 and abs(a["y_m"] - b["y_m"]) <= 2e-3
+    # Vessel by vessel: the live GCS interleaves vessels as its tasks ran (on a loaded machine two
+    # states of different vessels once came in the other order), the replay as the tlog's records go.
+    for sysid in {p["sysid"] for p in live}:
+        mine = [p for p in live if p["sysid"] == sysid]
+        again = [p for p in replayed if p["sysid"] == sysid]
+        assert [p["t_s"] for p in mine] == [p["t_s"] for p in again], sysid
+        for a, b in zip(mine, again):
+            assert abs(a["x_m"] - b["x_m"]) <= 2e-3 and abs(a["y_m"] - b["y_m"]) <= 2e-3
