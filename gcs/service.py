@@ -25,7 +25,7 @@ from .errors import CommandFailed
 from .linkplan import price_batches
 from .mesh import MeshWatch
 from .service_bus import FleetPublisher
-from .service_commands import Commands, operator_files
+from .service_commands import OperatorCommands, operator_files
 from .service_links import FusePump, RadioLinks
 from .service_proxies import MavlinkOut
 from .service_report import ServiceReport
@@ -95,7 +95,7 @@ class GcsService:
         self.narrator = Narrator(core, config, stats, bus, mesh, clock, summary_period_s)
         self.report = report = ServiceReport(core, stats, files, radio, db, out, bus, mesh, clock)
         status = report.service_status
-        self.commands = Commands(core, config, files, stats, mesh, clock, execute, status)
+        self.commands = OperatorCommands(core, config, files, stats, mesh, clock, execute, status)
         self.survey = SurveyShell(core, config.survey, db.store, bus, execute, fault)
         self.watch = None
         if mesh is not None:

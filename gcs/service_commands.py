@@ -1,6 +1,6 @@
 """What commands the core from outside: the operators' verbs, and the missions the configuration names.
 
-:class:`Commands` runs an operator's command on the loop's thread (the files it names read first
+:class:`OperatorCommands` runs an operator's command on the loop's thread (the files it names read first
 off the loop, :mod:`gcs.files`), refuses one about a vessel another GCS of the mesh serves
 (:class:`~gcs.errors.NotOwner`), turns a bug inside the GCS into a typed
 :class:`~gcs.errors.CommandFailed` for the operator while the service goes on, and adds the
@@ -37,7 +37,7 @@ def operator_files(core: GcsCore, config: GcsConfig) -> OperatorFiles:
     return OperatorFiles(core.files, core.config.origin, paths.read_timeout_s)
 
 
-class Commands:
+class OperatorCommands:
     """Commands into ``core``; ``execute`` carries out their actions, ``status`` is the service's counters."""
 
     def __init__(
@@ -137,4 +137,4 @@ class Commands:
         self._assigned.add(vid)  # nothing configured for it: do not look again
 
 
-__all__ = ["Commands"]
+__all__ = ["OperatorCommands"]

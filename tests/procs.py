@@ -1,20 +1,67 @@
-"""Helpers for tests that run ``oceano`` processes: free ports and a process that always stops."""
+"""Helpers for tests that run ``oceano`` processes: ports nobody else draws, a process that always
+stops, and one deadline loop (:func:`wait_until`) for every wait on another process."""
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import itertools
 import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from gcs.demo import free_udp_port  # noqa: F401 (re-exported for the tests)
-
 REPO = Path(__file__).resolve().parents[1]
 PY = [sys.executable, "-m", "gcs.cli"]
+
+#: The ports the tests hand out: below the kernel's ephemeral range (32768-60999 on Linux), so no
+#: socket bound to port 0 anywhere on the machine is given one of them between the test's choice
+#: and the process's bind; a lock file per port keeps two xdist workers from choosing the same one.
+PORT_RANGE = range(20000, 32000)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "oceano-test-ports"
+_held: dict[int, object] = {}  # port -> its open, locked file, held until this process ends
+_START = (os.getpid() * 97) % len(
+    PORT_RANGE
+)  # workers start apart, so they seldom try the same lock
+_next = itertools.cycle(itertools.chain(PORT_RANGE[_START:], PORT_RANGE[:_START]))
+
+
+def _bindable(port: int) -> bool:
+    for kind in (socket.SOCK_DGRAM, socket.SOCK_STREAM):
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return False
+    return True
+
+
+def free_port() -> int:
+    """A port in :data:`PORT_RANGE` free for UDP and TCP on 127.0.0.1, and this process's alone
+    across the test workers (its lock file stays locked until the worker exits)."""
+    _LOCK_DIR.mkdir(exist_ok=True)
+    for _ in range(len(PORT_RANGE)):
+        port = next(_next)
+        if port in _held:
+            continue
+        lock = open(_LOCK_DIR / f"{port}.lock", "w")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            lock.close()
+            continue
+        if _bindable(port):
+            _held[port] = lock
+            return port
+        lock.close()
+    raise RuntimeError(f"no free port in {PORT_RANGE}")
+
+
+free_udp_port = free_tcp_port = free_port
 
 
 def leg_mission(*points_m: tuple[float, float], name: str | None = None) -> str:
@@ -30,21 +77,32 @@ def leg_mission(*points_m: tuple[float, float], name: str | None = None) -> str:
 
 
 @contextlib.contextmanager
-def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.Popen]:
-    """``python -m gcs.cli ARGS``, output to ``log`` (or text pipes); terminated (then killed) on exit."""
+def oceano_process(
+    *args: str, log: Path | None = None, err: Path | None = None
+) -> Iterator[subprocess.Popen]:
+    """``python -m gcs.cli ARGS``, output to ``log`` (or text pipes), its stderr to ``err`` if given
+    (else with the output); terminated (then killed) on exit, whatever happened."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     out = open(log, "w") if log is not None else subprocess.PIPE
+    errs = (
+        open(err, "w")
+        if err is not None
+        else subprocess.STDOUT
+        if log is not None
+        else subprocess.PIPE
+    )
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", *args],
         cwd=REPO,
         env=env,
         stdout=out,
-        stderr=subprocess.STDOUT if log is not None else subprocess.PIPE,
+        stderr=errs,
         text=True,
     )
-    if log is not None:
-        out.close()
+    for f in (out, errs):
+        if hasattr(f, "close"):
+            f.close()
     try:
         yield proc
     finally:
@@ -58,6 +116,29 @@ def oceano_process(*args: str, log: Path | None = None) -> Iterator[subprocess.P
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
+
+
+class ProcessGroup:
+    """Oceano processes started one by one as a test goes, every one stopped as
+    :func:`oceano_process` stops it by :meth:`stop` (or the end of a ``with`` block), whatever
+    happened: the one cleanup of the tests that run several processes."""
+
+    def __init__(self) -> None:
+        self._stack = contextlib.ExitStack()
+
+    def start(
+        self, *args: str, log: Path | None = None, err: Path | None = None
+    ) -> subprocess.Popen:
+        return self._stack.enter_context(oceano_process(*args, log=log, err=err))
+
+    def stop(self) -> None:
+        self._stack.close()
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
 
 
 def read_states(path: Path) -> list[dict]:
@@ -89,6 +170,33 @@ def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
             return value
         time.sleep(0.1)  # polling a condition, not waiting for time to pass
     raise AssertionError(f"timed out waiting for {what}")
+
+
+def nth_frame(n: int, msgid: int):
+    """A predicate over frames that holds at the ``n``-th frame of ``msgid`` it is shown: to
+    collect a boat's frames up to its ``n``-th HEARTBEAT (a count of its clock's beats) rather
+    than for a wall-clock window."""
+    seen = 0
+
+    def pred(frame) -> bool:
+        nonlocal seen
+        seen += frame.msgid == msgid
+        return seen >= n
+
+    return pred
+
+
+async def wait_until_async(pred, what: str, timeout_s: float = 30.0):
+    """:func:`wait_until` inside an event loop: ``pred()``'s first true value, polled every 0.02 s
+    while the loop runs the code under test."""
+    import asyncio
+
+    end = time.monotonic() + timeout_s
+    while not (value := pred()):
+        if time.monotonic() >= end:
+            raise AssertionError(f"timed out waiting for {what}")
+        await asyncio.sleep(0.02)  # polling a condition, and letting the service run
+    return value
 
 
 def sim_process(*args: str) -> contextlib.AbstractContextManager[subprocess.Popen]:

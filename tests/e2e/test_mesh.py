@@ -15,46 +15,33 @@ from pathlib import Path
 import pytest
 
 from gcs.bus import BusConfig, FleetBus, send_command
-from gcs.demo import free_tcp_port, free_udp_port
-from tests.procs import PY, leg_mission, mavlink_listener, read_states
+from tests.procs import (
+    PY,
+    ProcessGroup,
+    free_tcp_port,
+    free_udp_port,
+    leg_mission,
+    mavlink_listener,
+    read_states,
+    wait_until,
+)
 
 pytestmark = pytest.mark.e2e
 
 FLEET = "mesh"
 
 
-def _start(args: list[str], log: Path) -> subprocess.Popen:
-    return subprocess.Popen(PY + args, stdout=open(log, "w"), stderr=subprocess.STDOUT)
-
-
-def _stop(procs: list[subprocess.Popen]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    for p in procs:
-        try:
-            p.wait(15)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
+def _start(group: ProcessGroup, args: list[str], log: Path) -> subprocess.Popen:
+    return group.start(*args, log=log)
 
 
 def _up(log: Path, procs: list[subprocess.Popen]) -> None:
     """Until the GCS writing ``log`` says it is up (its router listens, its links are open)."""
-    _until(lambda: log.exists() and "GCS up" in log.read_text(), 30, procs, f"{log.name}: GCS up")
+    _until(lambda: log.exists() and "GCS up" in log.read_text(), 120, procs, f"{log.name}: GCS up")
 
 
 def _until(pred, timeout_s: float, procs: list[subprocess.Popen], what: str):
-    end = time.monotonic() + timeout_s
-    last = None
-    while time.monotonic() < end:
-        for p in procs:
-            assert p.poll() is None, f"{p.args[3:6]} exited with {p.returncode}"
-        last = pred()
-        if last:
-            return last
-        time.sleep(0.3)
-    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+    return wait_until(pred, what, procs, timeout_s=timeout_s)
 
 
 def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_network(
@@ -63,8 +50,10 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
     zport = free_tcp_port()
     router = f"tcp/127.0.0.1:{zport}"
     pa, pb, pc = free_udp_port(), free_udp_port(), free_udp_port()
+    group = ProcessGroup()  # stopped in the finally below
     procs = [
         _start(
+            group,
             [
                 "gcs",
                 "--name",
@@ -85,6 +74,7 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
         _up(tmp_path / "alpha.log", procs)  # alpha's router is up before bravo joins it
         procs.append(
             _start(
+                group,
                 [
                     "gcs",
                     "--name",
@@ -104,6 +94,7 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
         for port in (pa, pb):  # five times faster on every clock: the boats and both GCS
             procs.append(
                 _start(
+                    group,
                     [
                         "sim",
                         "--boats",
@@ -192,7 +183,7 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
                 ],
                 capture_output=True,
                 text=True,
-                timeout=60,
+                timeout=180,
             )
             assert charlie.returncode == 2, charlie.stderr
             assert "network 0: already owned by GCS 'alpha'" in charlie.stderr
@@ -201,17 +192,21 @@ def test_two_gcs_two_networks_route_commands_merge_status_and_refuse_a_taken_net
             assert [v["vessel"] for v in after["vessels"]] == [1, 2, 1001, 1002]
             assert after["gcs"]["alpha"]["mesh"]["commands_not_owned"] == 1
     finally:
-        _stop(procs)
+        group.stop()
 
 
 MISSION = leg_mission((0.0, 0.0), (160.0, 0.0), (160.0, 60.0), name="takeover test")
 SPEED = 10.0
+TAKEOVER_BOUND_S = 3.0  # wall seconds from the kill -9 of the primary to the standby's takeover
 
 
 def _last_by_vessel(states: list[dict]) -> dict[int, dict]:
     return {s["vessel"]: s for s in states}
 
 
+@pytest.mark.timeout(
+    600
+)  # a loaded machine starts six processes slowly; nothing here is judged by it
 def test_kill_9_of_the_primary_the_standby_takes_over_and_every_mission_completes(
     tmp_path: Path,
 ) -> None:
@@ -239,7 +234,9 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
         f"2:{mission}",
         "-v",
     ]
+    group = ProcessGroup()  # stopped in the finally below
     relay = _start(
+        group,
         [
             "link",
             "--boats-side",
@@ -255,6 +252,7 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     )
     # the standby hosts the Zenoh router: the mesh outlives the primary
     standby = _start(
+        group,
         [
             "gcs",
             "--name",
@@ -278,6 +276,7 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
     try:
         _up(tmp_path / "bravo.log", procs)
         primary = _start(
+            group,
             [
                 "gcs",
                 "--name",
@@ -294,8 +293,30 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
         )
         procs.append(primary)
         _up(tmp_path / "alpha.log", procs)
+        # The console first (a loaded machine takes seconds to start it), so that the kill comes
+        # mid-mission: once a console was started after the quarter mark, and both missions had
+        # finished before it was up.
+        console_err = tmp_path / "console.err"
+        console = group.start(
+            "console",
+            "--connect",
+            router,
+            "--fleet",
+            FLEET,
+            "--json",
+            log=tmp_path / "console.jsonl",
+            err=console_err,
+        )
+        procs.append(console)
+        _until(
+            lambda: "owned by GCS 'alpha'" in console_err.read_text(),
+            120,
+            procs,
+            "the console sees alpha",
+        )
         procs.append(
             _start(
+                group,
                 [
                     "sim",
                     "--boats",
@@ -319,19 +340,6 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
             return last if ok else None
 
         _until(progressed, 120, procs, "both missions a quarter done under the primary")
-        console_err = tmp_path / "console.err"
-        console = subprocess.Popen(
-            PY + ["console", "--connect", router, "--fleet", FLEET, "--json"],
-            stdout=open(tmp_path / "console.jsonl", "w"),
-            stderr=open(console_err, "w"),
-        )
-        procs.append(console)
-        _until(
-            lambda: "owned by GCS 'alpha'" in console_err.read_text(),
-            30,
-            procs,
-            "the console sees alpha",
-        )
         assert {1, 2} <= set(seen_a) and not seen_b  # MAVLink out: the primary's only
         primary.kill()  # SIGKILL: no goodbye on the bus, its Zenoh session just ends
         primary.wait()
@@ -339,6 +347,9 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
         procs.remove(primary)
         before = _last_by_vessel(read_states(tmp_path / "alpha.jsonl"))
         held = {vid: s["mission"]["held_end"] for vid, s in before.items()}
+        assert not any(s["mission"].get("finished") for s in before.values()), (
+            before
+        )  # killed mid-mission
         path_ids = {vid: s["mission"]["path_id"] for vid, s in before.items()}
         assert all(h > 0 for h in held.values()), held
 
@@ -366,19 +377,28 @@ def _takeover(tmp_path: Path, qgc_a: int, seen_a: dict, qgc_b: int, seen_b: dict
             PY + ["gcs", "--name", "alpha", "--zenoh-connect", router, "--duration", "20", *common],
             capture_output=True,
             text=True,
-            timeout=60,
+            timeout=180,
         )
         assert again.returncode == 2, again.stderr
         assert "network 0: already owned by GCS 'bravo' (term 2)" in again.stderr
     finally:
-        _stop(procs)
+        group.stop()
     summary = json.loads((tmp_path / "bravo.json").read_text())
     mesh = summary["mesh"]
     assert mesh["role"] == "primary" and mesh["term"] == 2 and mesh["takeovers"] == 1
-    print(
-        f"\ntakeover {mesh['took_over_wall_s'] - killed_at:+.3f} s, the standby's first beacon "
-        f"{mesh['first_beacon_wall_s'] - killed_at:+.3f} s after the kill -9 of the primary"
+    # The takeover follows the primary's Zenoh token, which goes with its TCP session when the
+    # kernel closes the socket of the killed process; the first beacon comes at the standby's next
+    # cycle (0.1 wall s at 10x). Measured at load 20 on 2 cores: +0.006 s and +0.108 s; the bound
+    # leaves a loaded machine's stalls (a scheduling pause of seconds) and fails a takeover that
+    # waits for a lease or a timeout instead of the token.
+    took_over_s, beacon_s = (
+        mesh["took_over_wall_s"] - killed_at,
+        mesh["first_beacon_wall_s"] - killed_at,
     )
+    assert (
+        -0.1 <= took_over_s <= TAKEOVER_BOUND_S
+        and took_over_s <= beacon_s <= TAKEOVER_BOUND_S + 1.0
+    ), (took_over_s, beacon_s)
     vessels = {v["vessel"]: v for v in summary["vessels"]}
     assert sorted(vessels) == [1, 2]  # the same vessel ids as under the primary
     for vid, v in vessels.items():

@@ -10,7 +10,6 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-import socket
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -45,16 +44,14 @@ from gcs.bus import (
 )
 from gcs.errors import GcsError
 from gcs.schemas import SCHEMAS
+from tests.procs import free_tcp_port
 
 WAIT_S = 10.0  # upper bound for anything that should take milliseconds
 
 
 def free_endpoint() -> str:
-    """A TCP endpoint on a port that was free a moment ago."""
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    return f"tcp/127.0.0.1:{port}"
+    """A TCP endpoint on a port of :func:`tests.procs.free_tcp_port` (nobody else draws it)."""
+    return f"tcp/127.0.0.1:{free_tcp_port()}"
 
 
 class Collector:

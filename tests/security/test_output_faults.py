@@ -24,9 +24,9 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.config import GcsConfig, LinkConfig
-from gcs.demo import free_udp_port
 from gcs.service import GcsService
 from gcs.store import Store
+from tests.procs import free_udp_port
 
 DEV_FULL = Path("/dev/full")
 needs_dev_full = pytest.mark.skipif(not DEV_FULL.exists(), reason="no /dev/full here")
