@@ -27,11 +27,14 @@ def cpu_s(pid: int, task: int | None = None) -> float:
     return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def rss_mb(pid: int) -> float:
-    """Resident size of a process (MB, 10^6 B), from /proc/<pid>/status."""
+def rss_mb(pid: int, part: str = "VmRSS") -> float:
+    """Resident size of a process (MB, 10^6 B), from /proc/<pid>/status: all of it (``VmRSS``), or
+    its anonymous part (``RssAnon``: what the process allocated) or its file-backed part
+    (``RssFile``: pages of the mapped libraries and files, at most their size, and the kernel's to
+    drop and read again)."""
     with open(f"/proc/{pid}/status") as f:
         for line in f:
-            if line.startswith("VmRSS:"):
+            if line.startswith(part + ":"):
                 return int(line.split()[1]) * 1024 / 1e6
     return 0.0
 

@@ -2,6 +2,10 @@
 
     python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30] [--warmup-minutes 5]
                               [--every-s 10] [--bound-mb 1.0] [--no-files]
+    python benchmarks/soak.py --demo [--boats 12] [--speed 100] [--sim-hours 24] [--warmup-sim-hours 2]
+
+With ``--demo`` it is the demo soak instead (:mod:`soak_demo`): ``oceano demo``'s boats, radio and
+GCS sped up over a simulated day, missions assigned again as they finish, every process sampled.
 
 Starts ``oceano gcs`` (embedded Zenoh router, a tlog and a state DB in a temporary folder unless
 ``--no-files``) and a Zenoh subscriber, each a process of its own, and sends every vessel's
@@ -25,6 +29,7 @@ import itertools
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -115,7 +120,24 @@ def main() -> None:
     ap.add_argument("--bound-mb", type=float, default=1.0, help="fail above this GCS slope, MB per 10 min")
     ap.add_argument("--no-files", action="store_true", help="no tlog and no state DB (as issue 30 measured)")
     ap.add_argument("--no-subscriber", action="store_true", help="nobody subscribes to the states (no latency)")
+    demo = ap.add_argument_group("the demo soak (--demo: benchmarks/soak_demo.py)")
+    demo.add_argument("--demo", action="store_true", help="a 12-boat oceano demo sped up over a simulated day instead")
+    demo.add_argument("--boats", type=int, default=12)
+    demo.add_argument("--speed", type=float, default=100.0, help="simulated seconds per wall second")
+    demo.add_argument("--sim-hours", type=float, default=24.0)
+    demo.add_argument("--warmup-sim-hours", type=float, default=2.0, help="left out of the slopes")
+    demo.add_argument("--status-every-s", type=float, default=20.0, help="the GCS's status asked this often (wall s)")
+    demo.add_argument("--tlog-rotate-mb", type=float, default=20.0)
+    demo.add_argument("--samples-out", default=None, metavar="FILE", help="every sample as JSON")
+    demo.add_argument("--keep", action="store_true", help="keep the demo's folder")
     args = ap.parse_args()
+    # SIGTERM (and SIGINT, which a shell's background job ignores) end the run as Ctrl-C does, so
+    # that the processes it started are stopped too.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    if args.demo:
+        from soak_demo import run
+
+        sys.exit(run(args))
     if not 1 <= args.vessels <= PER_NETWORK * 100:
         raise SystemExit(f"--vessels: 1 to {PER_NETWORK * 100}")
     if not 0 <= args.warmup_minutes < args.minutes:
@@ -134,7 +156,8 @@ def main() -> None:
     sub_out, plan_file = folder / "subscriber.jsonl", folder / "plan.json"
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
-    samples: list[tuple] = []  # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB)
+    # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB, the GCS's anonymous and file-backed MB)
+    samples: list[tuple] = []
     lateness: dict[int, float] = {}  # minute -> p99 of the generator's sends behind plan (ms)
     behind: list[float] = []  # this minute's (s)
     sent = 0
@@ -168,7 +191,8 @@ def main() -> None:
                 if now >= next_sample:
                     next_sample += args.every_s
                     samples.append((now - start, rss_mb(gcs.pid), rss_mb(sub.pid), rss_mb(os.getpid()),
-                                    _file_mb(db), _file_mb(wal), _file_mb(tlog)))
+                                    _file_mb(db), _file_mb(wal), _file_mb(tlog), rss_mb(gcs.pid, "RssAnon"),
+                                    rss_mb(gcs.pid, "RssFile")))
                     for name, p in (("GCS", gcs), ("subscriber", sub)):
                         if p.poll() is not None:
                             err = (folder / "subscriber.err").read_text()[-2000:] if p is sub else ""
@@ -202,8 +226,9 @@ def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], s
     for m in range(int(s[:, 0].max() // 60) + 1):
         at = s[(s[:, 0] >= m * 60) & (s[:, 0] < (m + 1) * 60)]
         if at.size:
-            print(f"{m:6d} | " + " | ".join(f"{v:.1f}" for v in at[-1, 1:]))
-    for name, col in (("GCS", 1), ("subscriber", 2), ("generator", 3)):
+            print(f"{m:6d} | " + " | ".join(f"{v:.1f}" for v in at[-1, 1:7]))
+    for name, col in (("GCS", 1), ("GCS: anonymous", 7), ("GCS: file-backed", 8), ("subscriber", 2),
+                      ("generator", 3)):
         slope, spread = _slope(*_after_warmup(s, args.warmup_minutes, col))
         print(f"resident size of the {name}: {s[0, col]:.1f} MB at the start, {s[-1, col]:.1f} MB at the end; "
               f"after the warm-up {slope:+.2f} MB per 10 min (residuals' spread {spread:.2f} MB)")

@@ -72,6 +72,9 @@ class SimFleet:
         When each boat is switched on (s, not before the fleet's start; default: all at the
         start). Until then its vehicle core is off: :meth:`on` is False, and a harness neither
         polls it nor hands it frames (its boat floats, as a boat at its mooring does).
+    log : bool
+        Keep the true track of every tick (:meth:`truth`); it grows with the run (~1.5 kB a tick
+        for 12 boats), so a run of days goes without.
     """
 
     def __init__(self, n_boats: int, origin: GeoOrigin, *, mission: Mission | None = None,
@@ -80,7 +83,7 @@ class SimFleet:
                  datagram: bool = True, x0: np.ndarray | None = None, signing_key: bytes | None = None,
                  boat_keys: dict[int, bytes] | None = None, sign_telemetry: bool = False,
                  signing_clock: Callable[[], float] | None = None, utc_at_boot_s: float | None = None,
-                 switch_on_s: Sequence[float] | None = None) -> None:
+                 switch_on_s: Sequence[float] | None = None, log: bool = True) -> None:
         if n_boats < 1:
             raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
         if switch_on_s is not None and (len(switch_on_s) != n_boats or not all(t >= 0 for t in switch_on_s)):
@@ -103,7 +106,7 @@ class SimFleet:
             x0[:, 1] = -10.0 * np.arange(n_boats)
         if start is not None:
             x0 = np.array(start, dtype=float, ndmin=2)
-        self.fleet = Fleet(n_boats, x0=x0, sensors=sensors, guidance=guidance, seed=seed)
+        self.fleet = Fleet(n_boats, x0=x0, sensors=sensors, guidance=guidance, seed=seed, log=log)
         self.origin = origin
         self.cores: list[VehicleCore] = []
         boat_keys = dict(boat_keys or {})

@@ -61,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", default=None, metavar="DIR", help="draw tracking plots at exit")
     parser.add_argument("--truth-out", default=None, metavar="FILE",
                         help="write the true tracks at exit (.npz, or .jsonl for JSON lines)")
+    parser.add_argument("--no-truth", action="store_true",
+                        help="keep no true track in memory (it grows ~1.5 kB a tick for 12 boats: runs of days); "
+                             "not with --truth-out or --plot")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S simulated seconds (default: run until interrupted)")
     parser.add_argument("--standard-only", action="store_true",
@@ -186,6 +189,8 @@ def run(args: argparse.Namespace) -> int:
             origin = (mission or load_mission(bundled_mission_path())).origin
         if not args.speed > 0:
             raise ValueError(f"--speed {args.speed!r}: must be > 0")
+        if args.no_truth and (args.truth_out or args.plot):
+            raise ValueError("--no-truth: the true tracks --truth-out and --plot need are not kept")
         gcs_timeout = args.gcs_timeout
         if not gcs_timeout > 0:
             raise ValueError(f"--gcs-timeout {args.gcs_timeout!r}: must be > 0")
@@ -198,7 +203,8 @@ def run(args: argparse.Namespace) -> int:
         sim = SimFleet(args.boats, origin, mission=mission, sysid_base=args.sysid_base, seed=args.seed,
                        config=config, guidance=GuidanceParams(gcs_timeout_s=gcs_timeout),
                        datagram=not args.gcs.startswith("serial"), signing_key=fleet_key,
-                       boat_keys=boat_keys, sign_telemetry=args.sign_telemetry, signing_clock=time.time)
+                       boat_keys=boat_keys, sign_telemetry=args.sign_telemetry, signing_clock=time.time,
+                       log=not args.no_truth)
         if fleet_key is not None or boat_keys:  # the previous keys of a rotation under way verify too
             print(_rekey(sim, args), file=sys.stderr, flush=True)
     except (PlannerError, SimulatorError, ValueError) as exc:

@@ -50,6 +50,7 @@ from planner import bundled_mission_path
 from .analysis import summarise
 from .config import DemoConfig
 from .plots import plot_demo
+from .reassign import Reassigner
 
 PY = [sys.executable, "-m", "gcs.cli"]
 
@@ -75,10 +76,18 @@ def boat_offset(i: int) -> tuple[float, float]:
     return (0.0, 8.0 * i)
 
 
+def mission_offset(cfg: DemoConfig, i: int) -> tuple[float, float]:
+    """Boat i's (0-based) shift of the mission (m, east and north): the configuration's, else :func:`boat_offset`."""
+    return cfg.offsets_m[i] if i < len(cfg.offsets_m) else boat_offset(i)
+
+
 def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, std_port: int | None = None) -> Path:
     mission = bundled_mission_path()
-    lines = ['fleet = "demo"', 'tlog = "gcs.tlog"', 'states_out = "states.jsonl"', "",
-             "[[link]]", f'url = "udpin:127.0.0.1:{gcs_port}"', ""]
+    lines = ['fleet = "demo"', 'states_out = "states.jsonl"']
+    lines += ['state_db = "gcs.db"'] if cfg.state_db else []
+    lines += ['tlog = "gcs.tlog"', ""] if not cfg.tlog_rotate_mb else \
+        ["", "[tlog]", 'path = "gcs.tlog"', f"rotate_mb = {cfg.tlog_rotate_mb:g}", ""]
+    lines += ["[[link]]", f'url = "udpin:127.0.0.1:{gcs_port}"', ""]
     if std_port is not None:
         lines += ["[[link]]", f'url = "udpin:127.0.0.1:{std_port}"', 'kind = "standard"', ""]
     lines += [
@@ -95,7 +104,7 @@ def _write_gcs_config(cfg: DemoConfig, gcs_port: int, mav_out_port: int | None, 
         top, table = gcs_config_lines(cfg)
         lines = top + lines + table
     for i in range(0 if cfg.survey else cfg.boats + cfg.standard_boats):
-        off = cfg.offsets_m[i] if i < len(cfg.offsets_m) else boat_offset(i)
+        off = mission_offset(cfg, i)
         lines += ["[[mission]]", f"sysid = {i + 1}", f"file = {json.dumps(str(mission))}",
                   f"offset_m = [{off[0]}, {off[1]}]", "start = true", ""]
     path = cfg.out / "gcs.toml"
@@ -283,7 +292,7 @@ def run_demo(cfg: DemoConfig, log: Callable[[str], None] = print,
         Passed on after killing every process: an abort, nothing is written.
     """
     cfg.out.mkdir(parents=True, exist_ok=True)
-    for stale in ("states.jsonl", "gcs.tlog", "truth_std.npz", "link_std.json", "sim_summary.json",
+    for stale in ("states.jsonl", "gcs.tlog", "gcs.db", "gcs.db-wal", "gcs.tlog.index", "truth_std.npz", "link_std.json", "sim_summary.json",
                   "sim_std_summary.json"):
         (cfg.out / stale).unlink(missing_ok=True)
     stop = stop or StopRequest()
@@ -353,7 +362,6 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest)
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
     std_gcs_port, std_boats_port = (free_udp_port(), free_udp_port()) if cfg.standard_boats else (None, None)
     gcs_toml = _write_gcs_config(cfg, gcs_port, mav_out_port, std_gcs_port)
-    n_all = cfg.boats + cfg.standard_boats
     zenoh_ep = f"tcp/127.0.0.1:{cfg.zenoh_port}"
     _check_port_free(cfg.zenoh_port)
     procs.start("gcs", PY + ["gcs", "--config", str(gcs_toml), "--time-scale", str(cfg.speed),
@@ -393,9 +401,9 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest)
                                       str(cfg.seed + 7), "--duration", str(cfg.duration_s)])
     procs.start("sim", PY + ["sim", "--boats", str(cfg.boats - (1 if cfg.survey else 0)), "--gcs",
                              f"udpout:127.0.0.1:{boats_port}",
-                             "--speed", str(cfg.speed), "--seed", str(cfg.seed), "--truth-out",
-                             str(cfg.out / "truth.npz"), "--summary-out", str(cfg.out / "sim_summary.json"),
-                             "--duration", str(cfg.duration_s)])
+                             "--speed", str(cfg.speed), "--seed", str(cfg.seed),
+                             *(["--truth-out", str(cfg.out / "truth.npz")] if cfg.truth else ["--no-truth"]),
+                             "--summary-out", str(cfg.out / "sim_summary.json"), "--duration", str(cfg.duration_s)])
     if cfg.standard_boats:
         # MAVSDK beats at 1 Hz of wall time: the boat's GCS failsafe must allow for the speed-up.
         procs.start("sim_std", PY + ["sim", "--standard-only", "--boats", str(cfg.standard_boats),
@@ -406,6 +414,22 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest)
                                      "--summary-out", str(cfg.out / "sim_std_summary.json"),
                                      "--duration", str(cfg.duration_s)])
     t_sim0 = time.monotonic()
+    reassign = Reassigner(zenoh_ep, "demo", {s: mission_offset(cfg, s - 1) for s in cfg.sysids}) \
+        if cfg.reassign else None
+    try:
+        return _watch(cfg, procs, log, on_progress, stop, table, watch, reassign, t_sim0)
+    finally:
+        if reassign is not None:
+            reassign.close()
+            log(f"missions assigned again: {reassign.assigned}"
+                + (f"; refused: {'; '.join(reassign.refused)}" if reassign.refused else ""))
+
+
+def _watch(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest, table, watch,
+           reassign: Reassigner | None, t_sim0: float) -> tuple[str, dict[int, dict]]:
+    """Follow the states until the run ends; returns how it ended and the last states."""
+    n_all = cfg.boats + cfg.standard_boats
+    zenoh_ep = f"tcp/127.0.0.1:{cfg.zenoh_port}"
     wall_limit_s = cfg.duration_s / cfg.speed + _GRACE_WALL_S
     offset = 0
     latest: dict[int, dict] = {}
@@ -427,7 +451,9 @@ def _run(cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest)
         if watch is not None and watch.poll():
             log(f"survey complete after {sim_t:.0f} simulated s")
             return "finished", latest
-        if watch is None and len(progress.boats) == n_all and progress.finished == n_all:
+        if reassign is not None:
+            reassign.poll(latest, sim_t)
+        elif watch is None and len(progress.boats) == n_all and progress.finished == n_all:
             log(f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s")
             return "finished", latest
         if stop.is_set():
