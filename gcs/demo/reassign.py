@@ -42,6 +42,13 @@ class Reassigner:
     def poll(self, latest: Mapping[int, dict], sim_t_s: float) -> list[int]:
         """Assign again every finished boat of ``latest`` (system id -> its latest state) that is due;
         returns their system ids."""
+        due = self.due(latest, sim_t_s)
+        for sysid in due:
+            self._send(sysid)
+        return due
+
+    def due(self, latest: Mapping[int, dict], sim_t_s: float) -> list[int]:
+        """The boats of ``latest`` to assign again now (no I/O); they count as sent at ``sim_t_s``."""
         due = []
         for sysid, state in latest.items():
             if sysid not in self.offsets_m:
@@ -52,7 +59,6 @@ class Reassigner:
                 due.append(sysid)
         for sysid in due:
             self._sent_at[sysid] = sim_t_s
-            self._send(sysid)
         return due
 
     def _send(self, sysid: int) -> None:
