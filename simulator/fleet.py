@@ -73,7 +73,7 @@ class SimFleet:
         start). Until then its vehicle core is off: :meth:`on` is False, and a harness neither
         polls it nor hands it frames (its boat floats, as a boat at its mooring does).
     log : bool
-        Keep the true track of every tick (:meth:`truth`); it grows with the run (~1.5 kB a tick
+        Keep the true track of every tick (:meth:`truth`); it grows with the run (~1.5 kB a 5 Hz tick
         for 12 boats), so a run of days goes without.
     """
 
