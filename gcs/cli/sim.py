@@ -62,8 +62,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--truth-out", default=None, metavar="FILE",
                         help="write the true tracks at exit (.npz, or .jsonl for JSON lines)")
     parser.add_argument("--no-truth", action="store_true",
-                        help="keep no true track in memory (for 12 boats it grows ~1.5 kB a tick, ~0.6 GB a simulated day); "
-                             "not with --truth-out or --plot")
+                        help="keep no true track in memory (for 12 boats it grows ~1.5 kB a tick, ~0.6 GB a "
+                             "simulated day); not with --truth-out or --plot")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S simulated seconds (default: run until interrupted)")
     parser.add_argument("--standard-only", action="store_true",
