@@ -153,13 +153,14 @@ def _report(args, cfg, sampler: Sampler, summary: dict, wall_s: float, kept: dic
           f"assigned again as each boat finished; tlog rotated at {cfg.tlog_rotate_mb:g} MB, state DB on; warm-up "
           f"{args.warmup_sim_hours:g} simulated h; ended: {summary.get('ended')}")
     names = list(dict.fromkeys(n for r in rows for n in r["rss"]))
+    step_s = max(600.0, np.ceil(sim.max() / 12 / 600) * 600)  # about a dozen rows, whole 10 simulated minutes
     print("sim h | " + " | ".join(f"{n} MB" for n in names) + " | " + " | ".join(f"{k} MB" for k in rows[0]["files"]))
-    for h in range(int(sim.max() // 3600) + 1 if sim.size else 0):
-        at = [r for r in rows if h * 3600 <= r["sim_s"] < (h + 1) * 3600]
+    for k in range(int(sim.max() // step_s) + 1):
+        at = [r for r in rows if k * step_s <= r["sim_s"] < (k + 1) * step_s]
         if at:
             r = at[-1]
-            print(f"{h:5d} | " + " | ".join(f"{r['rss'].get(n, float('nan')):.1f}" for n in names) + " | "
-                  + " | ".join(f"{v:.2f}" for v in r["files"].values()))
+            print(f"{r['sim_s'] / 3600:5.2f} | " + " | ".join(f"{r['rss'].get(n, float('nan')):.1f}" for n in names)
+                  + " | " + " | ".join(f"{v:.2f}" for v in r["files"].values()))
     keep = sim >= args.warmup_sim_hours * 3600
     gcs_per_10min = float("nan")
     for n in names:

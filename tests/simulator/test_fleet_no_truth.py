@@ -28,6 +28,6 @@ def test_a_fleet_without_truth_log_keeps_nothing_per_tick():
 
 def test_sim_refuses_no_truth_with_the_outputs_that_need_it(tmp_path):
     r = subprocess.run([sys.executable, "-m", "gcs.cli", "sim", "--no-truth", "--truth-out", str(tmp_path / "t.npz"),
-                        "--duration", "1"], capture_output=True, text=True, timeout=60)
+                        "--duration", "1"], capture_output=True, text=True, timeout=60, check=False)
     assert r.returncode == 2
     assert "--no-truth" in r.stderr and "--truth-out" in r.stderr
