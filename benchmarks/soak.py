@@ -1,6 +1,6 @@
 """Soak: the GCS under a fleet's load for a long run; resident sizes, file sizes and latency over it.
 
-    python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30] [--warmup-minutes 5]
+    python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30] [--warmup-minutes 10]
                               [--every-s 10] [--bound-mb 1.0] [--no-files]
     python benchmarks/soak.py --demo [--boats 12] [--speed 100] [--sim-hours 24] [--warmup-sim-hours 2]
 
@@ -11,7 +11,8 @@ Starts ``oceano gcs`` (embedded Zenoh router, a tlog and a state DB in a tempora
 ``--no-files``) and a Zenoh subscriber, each a process of its own, and sends every vessel's
 OCEANO_SAMPLE_BATCH frames over UDP from this process, built as the run goes (a 30-minute plan
 built ahead would not fit in memory). Every ``--every-s`` it samples the resident size of every
-process it started and of itself, and the sizes of the state DB, its WAL and the tlog.
+process it started and of itself (the GCS's also as its anonymous and file-backed parts), and the
+sizes of the state DB, its WAL and the tlog.
 
 It reports the slope of each resident size after the warm-up (a least-squares line, MB per 10
 minutes, with the residuals' spread) and exits 1 when the GCS's is above ``--bound-mb``; the
@@ -115,7 +116,10 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=5.0, help="samples per second per vessel")
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--minutes", type=float, default=30.0)
-    ap.add_argument("--warmup-minutes", type=float, default=5.0, help="left out of the slope")
+    # 10 min: at 1 000 vessels the GCS's resident size steps up for ~10 min after the fleet is found (the
+    # zenoh and numpy libraries' code paged in, RssFile; glibc's main arena settling, RssAnon), then is
+    # flat; a slope from 3 or 5 min on measured that bend (benchmarks/README.md, "A season at sea").
+    ap.add_argument("--warmup-minutes", type=float, default=10.0, help="left out of the slope")
     ap.add_argument("--every-s", type=float, default=10.0, help="resident sizes sampled this often (s)")
     ap.add_argument("--bound-mb", type=float, default=1.0, help="fail above this GCS slope, MB per 10 min")
     ap.add_argument("--no-files", action="store_true", help="no tlog and no state DB (as issue 30 measured)")
