@@ -1,13 +1,18 @@
 """Soak: the GCS under a fleet's load for a long run; resident sizes, file sizes and latency over it.
 
-    python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30] [--warmup-minutes 5]
+    python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30] [--warmup-minutes 10]
                               [--every-s 10] [--bound-mb 1.0] [--no-files]
+    python benchmarks/soak.py --demo [--boats 12] [--speed 100] [--sim-hours 24] [--warmup-sim-hours 2]
+
+With ``--demo`` it is the demo soak instead (:mod:`soak_demo`): ``oceano demo``'s boats, radio and
+GCS sped up over a simulated day, missions assigned again as they finish, every process sampled.
 
 Starts ``oceano gcs`` (embedded Zenoh router, a tlog and a state DB in a temporary folder unless
 ``--no-files``) and a Zenoh subscriber, each a process of its own, and sends every vessel's
 OCEANO_SAMPLE_BATCH frames over UDP from this process, built as the run goes (a 30-minute plan
 built ahead would not fit in memory). Every ``--every-s`` it samples the resident size of every
-process it started and of itself, and the sizes of the state DB, its WAL and the tlog.
+process it started and of itself (the GCS's also as its anonymous and file-backed parts), and the
+sizes of the state DB, its WAL and the tlog.
 
 It reports the slope of each resident size after the warm-up (a least-squares line, MB per 10
 minutes, with the residuals' spread) and exits 1 when the GCS's is above ``--bound-mb``; the
@@ -25,6 +30,7 @@ import itertools
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -114,7 +120,10 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=5.0, help="samples per second per vessel")
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--minutes", type=float, default=30.0)
-    ap.add_argument("--warmup-minutes", type=float, default=5.0, help="left out of the slope")
+    # 10 min: at 1 000 vessels the GCS's resident size steps up for ~10 min after the fleet is found (the
+    # zenoh and numpy libraries' code paged in, RssFile; glibc's main arena settling, RssAnon), then is
+    # flat; a slope from 3 or 5 min on measured that bend (benchmarks/README.md, "A season at sea").
+    ap.add_argument("--warmup-minutes", type=float, default=10.0, help="left out of the slope")
     ap.add_argument(
         "--every-s", type=float, default=10.0, help="resident sizes sampled this often (s)"
     )
@@ -127,7 +136,35 @@ def main() -> None:
     ap.add_argument(
         "--no-subscriber", action="store_true", help="nobody subscribes to the states (no latency)"
     )
+    demo = ap.add_argument_group("the demo soak (--demo: benchmarks/soak_demo.py)")
+    demo.add_argument(
+        "--demo",
+        action="store_true",
+        help="a 12-boat oceano demo sped up over a simulated day instead",
+    )
+    demo.add_argument("--boats", type=int, default=12)
+    demo.add_argument(
+        "--speed", type=float, default=100.0, help="simulated seconds per wall second"
+    )
+    demo.add_argument("--sim-hours", type=float, default=24.0)
+    demo.add_argument("--warmup-sim-hours", type=float, default=2.0, help="left out of the slopes")
+    demo.add_argument(
+        "--status-every-s",
+        type=float,
+        default=20.0,
+        help="the GCS's status asked this often (wall s)",
+    )
+    demo.add_argument("--tlog-rotate-mb", type=float, default=20.0)
+    demo.add_argument("--samples-out", default=None, metavar="FILE", help="every sample as JSON")
+    demo.add_argument("--keep", action="store_true", help="keep the demo's folder")
     args = ap.parse_args()
+    # SIGTERM (and SIGINT, which a shell's background job ignores) end the run as Ctrl-C does, so
+    # that the processes it started are stopped too.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    if args.demo:
+        from soak_demo import run
+
+        sys.exit(run(args))
     if not 1 <= args.vessels <= PER_NETWORK * 100:
         raise SystemExit(f"--vessels: 1 to {PER_NETWORK * 100}")
     if not 0 <= args.warmup_minutes < args.minutes:
@@ -150,9 +187,8 @@ def main() -> None:
     sub_out, plan_file = folder / "subscriber.jsonl", folder / "plan.json"
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
-    samples: list[
-        tuple
-    ] = []  # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB)
+    # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB, the GCS's anonymous and file-backed MB)
+    samples: list[tuple] = []
     lateness: dict[int, float] = {}  # minute -> p99 of the generator's sends behind plan (ms)
     behind: list[float] = []  # this minute's (s)
     sent = 0
@@ -206,6 +242,8 @@ def main() -> None:
                             _file_mb(db),
                             _file_mb(wal),
                             _file_mb(tlog),
+                            rss_mb(gcs.pid, "RssAnon"),
+                            rss_mb(gcs.pid, "RssFile"),
                         )
                     )
                     for name, p in (("GCS", gcs), ("subscriber", sub)):
@@ -255,8 +293,14 @@ def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], s
     for m in range(int(s[:, 0].max() // 60) + 1):
         at = s[(s[:, 0] >= m * 60) & (s[:, 0] < (m + 1) * 60)]
         if at.size:
-            print(f"{m:6d} | " + " | ".join(f"{v:.1f}" for v in at[-1, 1:]))
-    for name, col in (("GCS", 1), ("subscriber", 2), ("generator", 3)):
+            print(f"{m:6d} | " + " | ".join(f"{v:.1f}" for v in at[-1, 1:7]))
+    for name, col in (
+        ("GCS", 1),
+        ("GCS: anonymous", 7),
+        ("GCS: file-backed", 8),
+        ("subscriber", 2),
+        ("generator", 3),
+    ):
         slope, spread = _slope(*_after_warmup(s, args.warmup_minutes, col))
         print(
             f"resident size of the {name}: {s[0, col]:.1f} MB at the start, {s[-1, col]:.1f} MB at the end; "

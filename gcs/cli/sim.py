@@ -90,6 +90,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write the true tracks at exit (.npz, or .jsonl for JSON lines)",
     )
     parser.add_argument(
+        "--no-truth",
+        action="store_true",
+        help="keep no true track in memory (for 12 boats it grows ~1.5 kB a tick, ~0.6 GB a "
+        "simulated day); not with --truth-out or --plot",
+    )
+    parser.add_argument(
         "--duration",
         type=float,
         default=None,
@@ -267,6 +273,8 @@ def run(args: argparse.Namespace) -> int:
             origin = (mission or load_mission(bundled_mission_path())).origin
         if not args.speed > 0:
             raise ValueError(f"--speed {args.speed!r}: must be > 0")
+        if args.no_truth and (args.truth_out or args.plot):
+            raise ValueError("--no-truth: the true tracks --truth-out and --plot need are not kept")
         gcs_timeout = args.gcs_timeout
         if not gcs_timeout > 0:
             raise ValueError(f"--gcs-timeout {args.gcs_timeout!r}: must be > 0")
@@ -296,6 +304,7 @@ def run(args: argparse.Namespace) -> int:
             boat_keys=boat_keys,
             sign_telemetry=args.sign_telemetry,
             signing_clock=time.time,
+            log=not args.no_truth,
         )
         if (
             fleet_key is not None or boat_keys
