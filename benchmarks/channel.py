@@ -6,7 +6,7 @@ Four parts, all seeded and in process (GCS core, SITL boats and the radio model 
 simulated clock, :class:`gcs.sitl.harness.Harness`):
 
 1. The levers of the denser frame, one after the other: bytes per boat-cycle and boats at 5 Hz
-   in a 1 s cycle from :func:`gcs.linkplan.plan_channel` (9600 8N1, 15 % uplink reserve), next
+   in a 1 s cycle from :func:`gcs.core.linkplan.plan_channel` (9600 8N1, 15 % uplink reserve), next
    to the ideal budget (the entropy floor) and the standard MAVLink streams at ArduPilot's
    default rates; and the residual section of a frame coded four ways (fixed per-batch widths
    on deltas, Rice on deltas, Rice on predicted residuals), bits per sample next to the entropy
@@ -41,7 +41,7 @@ from dialect.messages import SampleBatch, Telemetry  # noqa: E402
 from dialect.stream import Frame, FrameParser  # noqa: E402
 from dialect.units import BYTES_PER_S  # noqa: E402
 from gcs.core import CoreConfig, GcsCore  # noqa: E402
-from gcs.linkplan import (
+from gcs.core.linkplan import (
     DEFAULT_STEPS,
     VesselTraffic,
     batch_frame_bytes,

@@ -4,12 +4,12 @@
 
 State DB: ``--writes`` saves of 3 vessels, each a new ``--points`` path (a replan) every third
 write and the progress of the others, as a long run with many replans does. Two stores side by
-side: ``checkpointed`` (:class:`gcs.store.Store` as the GCS runs it: the WAL folded and truncated
+side: ``checkpointed`` (:class:`gcs.records.store.Store` as the GCS runs it: the WAL folded and truncated
 past 1 MiB) against the peer ``sqlite-auto`` (the same store with the checkpoint past 2^62
 bytes: SQLite's own passive checkpoint every 1000 pages and ``journal_size_limit``, as before
 issue 30). Printed: the largest WAL seen after a write, the file at the end, the seconds a write.
 
-Tlog: ``--records`` records written by :class:`gcs.tlog.TlogWriter` rotated every 1 MB against
+Tlog: ``--records`` records written by :class:`gcs.records.tlog.TlogWriter` rotated every 1 MB against
 one file: the files made and the microseconds a record (the rotation's cost is one ``open`` and
 two index lines a file).
 """
@@ -32,8 +32,8 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.core.records import PathRecord, VesselRecord
-from gcs.store import WAL_MAX_BYTES, Store
-from gcs.tlog import TlogWriter, tlog_files
+from gcs.records.store import WAL_MAX_BYTES, Store
+from gcs.records.tlog import TlogWriter, tlog_files
 
 
 def _store_run(folder: Path, writes: int, points: int, wal_max_bytes: int) -> dict:

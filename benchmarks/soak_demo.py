@@ -60,8 +60,12 @@ def _files_mb(out: Path) -> dict[str, float]:
     def size(paths) -> float:
         return sum(p.stat().st_size for p in paths if p.exists()) / MB
 
-    return {"state DB": size([out / "gcs.db"]), "WAL": size([out / "gcs.db-wal"]),
-            "tlog": size(out.glob("gcs*.tlog")), "states file": size([out / "states.jsonl"])}
+    return {
+        "state DB": size([out / "gcs.db"]),
+        "WAL": size([out / "gcs.db-wal"]),
+        "tlog": size(out.glob("gcs*.tlog")),
+        "states file": size([out / "states.jsonl"]),
+    }
 
 
 class Sampler:
@@ -72,7 +76,9 @@ class Sampler:
         self.out, self.zenoh_port = out, zenoh_port
         self.every_s, self.status_every_s = every_s, status_every_s
         self.rows: list[dict] = []  # {"wall_s", "sim_s", "rss": {name: MB}, "files": {name: MB}}
-        self.ages: list[tuple[float, float]] = []  # (simulated s, the fleet's median of sample age p99 s)
+        self.ages: list[
+            tuple[float, float]
+        ] = []  # (simulated s, the fleet's median of sample age p99 s)
         self.t0 = time.monotonic()
         self._next, self._next_status = 0.0, status_every_s
         self._bus = None
@@ -83,8 +89,14 @@ class Sampler:
             self._next = now + self.every_s
             rss = {name: rss_mb(pid) for name, pid in children().items()}
             rss["driver"] = rss_mb(os.getpid())
-            self.rows.append({"wall_s": now, "sim_s": progress.simulated_s, "rss": rss,
-                              "files": _files_mb(self.out)})
+            self.rows.append(
+                {
+                    "wall_s": now,
+                    "sim_s": progress.simulated_s,
+                    "rss": rss,
+                    "files": _files_mb(self.out),
+                }
+            )
         if now >= self._next_status and progress.boats:
             self._next_status = now + self.status_every_s
             self._status(progress.simulated_s)
@@ -94,12 +106,17 @@ class Sampler:
 
         try:
             if self._bus is None:
-                self._bus = FleetBus(BusConfig.client((f"tcp/127.0.0.1:{self.zenoh_port}",), fleet="demo")).open()
+                self._bus = FleetBus(
+                    BusConfig.client((f"tcp/127.0.0.1:{self.zenoh_port}",), fleet="demo")
+                ).open()
             reply = send_command(self._bus, None, {"verb": "status"}, 5.0)
         except BusError:
             return
-        ages = [v["sample_age_p99_s"] for v in (reply.get("result") or {}).get("vessels", [])
-                if v.get("sample_age_p99_s") is not None]
+        ages = [
+            v["sample_age_p99_s"]
+            for v in (reply.get("result") or {}).get("vessels", [])
+            if v.get("sample_age_p99_s") is not None
+        ]
         if ages:
             self.ages.append((sim_s, float(np.median(ages))))
 
@@ -120,17 +137,33 @@ def run(args) -> int:
     from gcs.demo import DemoConfig, free_tcp_port, run_demo
 
     out = Path(tempfile.mkdtemp(prefix="oceano-soak-demo-"))
-    cfg = DemoConfig(boats=args.boats, speed=args.speed, duration_s=args.sim_hours * 3600.0, out=out,
-                     consoles=1, late_console=False, web_port=None, mavlink_out=False, zenoh_port=free_tcp_port(),
-                     reassign=True, truth=False, state_db=True, tlog_rotate_mb=args.tlog_rotate_mb)
+    cfg = DemoConfig(
+        boats=args.boats,
+        speed=args.speed,
+        duration_s=args.sim_hours * 3600.0,
+        out=out,
+        consoles=1,
+        late_console=False,
+        web_port=None,
+        mavlink_out=False,
+        zenoh_port=free_tcp_port(),
+        reassign=True,
+        truth=False,
+        state_db=True,
+        tlog_rotate_mb=args.tlog_rotate_mb,
+    )
     sampler = Sampler(out, cfg.zenoh_port, args.every_s, args.status_every_s)
     t0 = time.monotonic()
     try:
-        summary = run_demo(cfg, log=lambda line: print(f"demo: {line}", flush=True), on_progress=sampler)
+        summary = run_demo(
+            cfg, log=lambda line: print(f"demo: {line}", flush=True), on_progress=sampler
+        )
     finally:
         sampler.close()
         if args.samples_out:
-            Path(args.samples_out).write_text(json.dumps({"rows": sampler.rows, "ages": sampler.ages}))
+            Path(args.samples_out).write_text(
+                json.dumps({"rows": sampler.rows, "ages": sampler.ages})
+            )
         wall_s = time.monotonic() - t0
         tlogs = sorted(out.glob("gcs*.tlog"))
         states = out / "states.jsonl"
@@ -148,19 +181,32 @@ def _report(args, cfg, sampler: Sampler, summary: dict, wall_s: float, kept: dic
     sim = np.array([r["sim_s"] for r in rows])
     wall = np.array([r["wall_s"] for r in rows])
     ran_h = summary.get("simulated_s", sim[-1] if sim.size else 0) / 3600
-    print(f"load: oceano demo, {cfg.boats} boats at --speed {cfg.speed:g} for {args.sim_hours:g} simulated h "
-          f"(ran {ran_h:.2f} h in {wall_s / 60:.1f} wall min: {ran_h * 3600 / max(wall_s, 1e-9):.1f}x); missions "
-          f"assigned again as each boat finished; tlog rotated at {cfg.tlog_rotate_mb:g} MB, state DB on; warm-up "
-          f"{args.warmup_sim_hours:g} simulated h; ended: {summary.get('ended')}")
+    print(
+        f"load: oceano demo, {cfg.boats} boats at --speed {cfg.speed:g} for {args.sim_hours:g} simulated h "
+        f"(ran {ran_h:.2f} h in {wall_s / 60:.1f} wall min: {ran_h * 3600 / max(wall_s, 1e-9):.1f}x); missions "
+        f"assigned again as each boat finished; tlog rotated at {cfg.tlog_rotate_mb:g} MB, state DB on; warm-up "
+        f"{args.warmup_sim_hours:g} simulated h; ended: {summary.get('ended')}"
+    )
     names = list(dict.fromkeys(n for r in rows for n in r["rss"]))
-    step_s = max(600.0, np.ceil(sim.max() / 12 / 600) * 600)  # about a dozen rows, whole 10 simulated minutes
-    print("sim h | " + " | ".join(f"{n} MB" for n in names) + " | " + " | ".join(f"{k} MB" for k in rows[0]["files"]))
+    step_s = max(
+        600.0, np.ceil(sim.max() / 12 / 600) * 600
+    )  # about a dozen rows, whole 10 simulated minutes
+    print(
+        "sim h | "
+        + " | ".join(f"{n} MB" for n in names)
+        + " | "
+        + " | ".join(f"{k} MB" for k in rows[0]["files"])
+    )
     for k in range(int(sim.max() // step_s) + 1):
         at = [r for r in rows if k * step_s <= r["sim_s"] < (k + 1) * step_s]
         if at:
             r = at[-1]
-            print(f"{r['sim_s'] / 3600:5.2f} | " + " | ".join(f"{r['rss'].get(n, float('nan')):.1f}" for n in names)
-                  + " | " + " | ".join(f"{v:.2f}" for v in r["files"].values()))
+            print(
+                f"{r['sim_s'] / 3600:5.2f} | "
+                + " | ".join(f"{r['rss'].get(n, float('nan')):.1f}" for n in names)
+                + " | "
+                + " | ".join(f"{v:.2f}" for v in r["files"].values())
+            )
     keep = sim >= args.warmup_sim_hours * 3600
     gcs_per_10min = float("nan")
     for n in names:
@@ -170,23 +216,35 @@ def _report(args, cfg, sampler: Sampler, summary: dict, wall_s: float, kept: dic
         per_10min, _ = _fit(wall[ok] / 600.0, mb[ok])
         if n == "gcs":
             gcs_per_10min = per_10min
-        print(f"resident size of {n}: {mb[np.isfinite(mb)][0]:.1f} -> {mb[np.isfinite(mb)][-1]:.1f} MB; after the "
-              f"warm-up {per_day:+.2f} MB per simulated 24 h, {per_10min:+.2f} MB per wall 10 min "
-              f"(residuals' spread {spread:.2f} MB)")
+        print(
+            f"resident size of {n}: {mb[np.isfinite(mb)][0]:.1f} -> {mb[np.isfinite(mb)][-1]:.1f} MB; after the "
+            f"warm-up {per_day:+.2f} MB per simulated 24 h, {per_10min:+.2f} MB per wall 10 min "
+            f"(residuals' spread {spread:.2f} MB)"
+        )
     for k in rows[0]["files"]:
         v = np.array([r["files"][k] for r in rows])
-        print(f"{k}: {v[0]:.2f} -> {v[-1]:.2f} MB ({(v[-1] - v[0]) / max((sim[-1] - sim[0]) / 3600, 1e-9):.2f} "
-              f"MB per simulated h)")
+        print(
+            f"{k}: {v[0]:.2f} -> {v[-1]:.2f} MB ({(v[-1] - v[0]) / max((sim[-1] - sim[0]) / 3600, 1e-9):.2f} "
+            f"MB per simulated h)"
+        )
     print(f"tlog files at the end: {kept['tlog files']}; states file lines: {kept['states lines']}")
     ages = np.array(sampler.ages) if sampler.ages else np.zeros((0, 2))
-    first, last = ages[ages[:, 0] < ages[0, 0] + 3600] if ages.size else ages, \
-        ages[ages[:, 0] >= ages[-1, 0] - 3600] if ages.size else ages
+    first, last = (
+        ages[ages[:, 0] < ages[0, 0] + 3600] if ages.size else ages,
+        ages[ages[:, 0] >= ages[-1, 0] - 3600] if ages.size else ages,
+    )
     if ages.size:
-        print(f"sample age p99 when fused (the fleet's median, simulated s): first hour "
-              f"{np.median(first[:, 1]):.2f} (n={len(first)}), last hour {np.median(last[:, 1]):.2f} (n={len(last)})")
+        print(
+            f"sample age p99 when fused (the fleet's median, simulated s): first hour "
+            f"{np.median(first[:, 1]):.2f} (n={len(first)}), last hour {np.median(last[:, 1]):.2f} (n={len(last)})"
+        )
     if not gcs_per_10min <= args.bound_mb:
-        print(f"FAIL: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min (bound {args.bound_mb:g})")
+        print(
+            f"FAIL: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min (bound {args.bound_mb:g})"
+        )
         return 1
-    print(f"ok: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min after the warm-up "
-          f"(bound {args.bound_mb:g})")
+    print(
+        f"ok: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min after the warm-up "
+        f"(bound {args.bound_mb:g})"
+    )
     return 0

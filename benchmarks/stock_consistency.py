@@ -1,8 +1,8 @@
 """Filter consistency for stock and oceano boats: old model (peer) against the new one, seeded runs.
 
 Each run sails the bundled Limfjord mission in one process on the simulator's clock
-(:mod:`gcs.standard.seeded`, 5 % of messages lost) and is fused by the GCS's
-:class:`~gcs.fusion.Fusion` four ways for a stock boat, on the same recorded messages:
+(:mod:`gcs.sitl.seeded`, 5 % of messages lost) and is fused by the GCS's
+:class:`~gcs.core.fusion.Fusion` four ways for a stock boat, on the same recorded messages:
 
 - ``white`` (the peer: the GCS before :mod:`estimator.autopilot`): its GLOBAL_POSITION_INT fused
   as white noise of σ 0.5 m like a raw GNSS fix;
@@ -34,11 +34,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimator.consistency import chi2_band
 from estimator.tuning import estimate_gauss_markov
-from gcs.standard.seeded import fuse, record
+from gcs.sitl.seeded import fuse, record
 
 
 def consistency(runs: list) -> dict:
-    """Pooled figures of a list of :class:`~gcs.standard.seeded.SeededRun`."""
+    """Pooled figures of a list of :class:`~gcs.sitl.seeded.SeededRun`."""
     e = np.concatenate([r.err_m for r in runs])
     s = np.concatenate([r.sigma_m for r in runs])
     e2 = np.sum(e * e, axis=1)

@@ -10,7 +10,7 @@ Encodings: ``standard`` (GLOBAL_POSITION_INT + ATTITUDE + SCALED_IMU), ``high_la
 ``oceano_sample`` (one OCEANO_SAMPLE per sample) and ``oceano_batch`` (OCEANO_SAMPLE_BATCH).
 Besides, :func:`standard_boat` prices a whole stock autopilot (its stream set at ArduPilot's
 typical rates, or at the rates the GCS sets with SET_MESSAGE_INTERVAL), which is what a
-standard boat really costs on the shared channel (:mod:`gcs.standard`, :mod:`gcs.linkplan`).
+standard boat really costs on the shared channel (:mod:`gcs.standard`, :mod:`gcs.core.linkplan`).
 """
 
 from __future__ import annotations

@@ -3,9 +3,9 @@
 Example ``gcs.toml``::
 
     fleet = "limfjord"
-    tlog = "gcs.tlog"                      # every received frame, before processing
+    tlog = "gcs.records.tlog"                      # every received frame, before processing
     # [tlog]                               # or as a table, rotated (README: "Disk."):
-    # path = "gcs.tlog"                    # files gcs-<UTC start>.tlog beside gcs.tlog.index
+    # path = "gcs.records.tlog"                    # files gcs-<UTC start>.tlog beside gcs.records.tlog.index
     # rotate_mb = 100                      # a new file before one passes 100 MB
     # rotate_s = 3600                      # and an hour after a file's start (0: no limit)
     state_db = "gcs.db"                    # missions and uplink progress survive a restart
@@ -230,7 +230,7 @@ class MavlinkOutConfig(_Table):
 
 
 class TlogConfig(_Table):
-    """The tlog as a table (``[tlog]``): its path and its rotation (:class:`gcs.tlog.TlogWriter`).
+    """The tlog as a table (``[tlog]``): its path and its rotation (:class:`gcs.records.tlog.TlogWriter`).
     With rotation ``path`` is the base name: files ``<stem>-<UTC start>.tlog`` and ``<path>.index``."""
 
     path: str
@@ -306,7 +306,7 @@ class SurveyConfig(_Table):
 
 
 class PathsConfig(_Table):
-    """Where the files operators name may be (``[paths]``, :mod:`gcs.files`): ``missions`` lists the
+    """Where the files operators name may be (``[paths]``, :mod:`gcs.operator.files`): ``missions`` lists the
     folders (relative to this file) that ``assign mission=`` and ``survey area= lines=`` may point
     into; without it, the folders of the GCS's own mission and survey files. Bundled names
     (``limfjord``) always work. ``max_file_bytes`` caps one file; ``read_timeout_s`` one command's reads."""
@@ -331,7 +331,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
     mavlink_out: str | MavlinkOutConfig | tuple[MavlinkOutConfig, ...] | None = None
     tlog: str | TlogConfig | None = None  # a path, or a table with rotation
     states_out: str | None = None  # JSON lines of every published state (for replay checks)
-    state_db: str | None = None  # SQLite file of what must survive a restart (gcs.store)
+    state_db: str | None = None  # SQLite file of what must survive a restart (gcs.records.store)
     #: With a state DB: start with an empty one when the file is empty or not ours (the old file
     #: is set aside); without it such a file is an error.
     fresh_state: bool = False

@@ -2,7 +2,7 @@
 
 One module of facts, shared by the builders (:mod:`gcs.core.payloads`, :mod:`gcs.survey.record`,
 the service's ``states_out`` records), the bus's encoder (:mod:`gcs.bus.payloads`) and every
-reader (:mod:`gcs.console`, :mod:`gcs.web`, :mod:`gcs.demo`). It imports nothing, so a reader
+reader (:mod:`gcs.operator.console`, :mod:`gcs.operator.web`, :mod:`gcs.demo`). It imports nothing, so a reader
 pays neither for the core nor for Zenoh, and the core needs nothing of the bus to name what it
 builds.
 

@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
 from dialect.units import G_MPS2
 from simulator.errors import SimulatorParameterError, SimulatorShapeError
 

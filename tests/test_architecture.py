@@ -536,9 +536,9 @@ def test_the_fact_check_sees_each_fact(tmp_path: Path) -> None:
 
 
 def test_the_service_only_composes() -> None:
-    # gcs/service.py is the shell over its collaborators (gcs/service_*.py, gcs/mesh/): it had
+    # gcs/service/shell.py is the shell over its collaborators (gcs/service/, gcs/mesh/): it had
     # grown to eight jobs in 642 lines; a shell that only composes fits in 250.
-    service = REPO / "gcs" / "service.py"
+    service = REPO / "gcs" / "service" / "shell.py"
     lines = len(service.read_text(encoding="utf-8").splitlines())
     assert 50 < lines <= 250, (
         f"{service.relative_to(REPO)}: {lines} lines (at most 250: one job, one module)"

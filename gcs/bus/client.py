@@ -7,7 +7,7 @@ when no GCS claims networks on the bus. :func:`asyncio_handler` is the GCS's sid
 exchange: zenoh runs the command queryable's callback on its own threads, and the wrapper
 runs the GCS's handler on the GCS's asyncio loop and waits for its result.
 :class:`FleetWatch` is a console's zenoh side: its subscriptions, queries and their
-matching status, delivered as plain events (:mod:`gcs.console` keeps the model).
+matching status, delivered as plain events (:mod:`gcs.operator.console` keeps the model).
 """
 
 from __future__ import annotations

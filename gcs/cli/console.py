@@ -125,7 +125,7 @@ class _Console:
 
     def __init__(self, args: argparse.Namespace, session, fleet: str) -> None:
         from gcs.bus import FleetWatch
-        from gcs.console import FleetView
+        from gcs.operator.console import FleetView
 
         self.args = args
         self.view = FleetView(fleet, stale_after_s=args.stale_after)
@@ -143,7 +143,7 @@ class _Console:
     def _loop(self) -> None:
         import time
 
-        from gcs.console import ConsoleFeed
+        from gcs.operator.console import ConsoleFeed
 
         args, view, watch = self.args, self.view, self.watch
         self.feed = ConsoleFeed(view, args.json, watch.start().matching)

@@ -2,7 +2,7 @@
 
 After it, ``mavlogdump.py --dialect oceano run.tlog``, mavgraph and MAVExplorer decode our
 messages unchanged; ``--uninstall`` removes exactly what it wrote. ``--target DIR`` names
-another pymavlink ``dialects`` folder (a copy, another environment's). See :mod:`gcs.dialect_install`.
+another pymavlink ``dialects`` folder (a copy, another environment's). See :mod:`gcs.records.dialect_install`.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from gcs.dialect_install import install, uninstall
+    from gcs.records.dialect_install import install, uninstall
 
     try:
         changes = (uninstall if args.uninstall else install)(args.target)

@@ -423,9 +423,9 @@ class _Words(logging.Formatter):
 
 
 def setup_logging(verbose: bool = False, quiet: bool = False) -> None:
-    """stderr: the service's news at INFO (see :data:`gcs.service.words`), everything else from
+    """stderr: the service's news at INFO (see :data:`gcs.service.shell.words`), everything else from
     WARNING; ``verbose`` shows all of INFO, ``quiet`` only errors."""
-    from gcs.service import words
+    from gcs.service.shell import words
 
     handler = logging.StreamHandler()
     handler.setFormatter(_Words(words.name))
@@ -466,7 +466,7 @@ async def _main(
     import time
 
     from gcs.errors import GcsError
-    from gcs.service import GcsService
+    from gcs.service.shell import GcsService
 
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()

@@ -1,12 +1,12 @@
 """``oceano logdump LOG [MAVLOGDUMP OPTIONS]``: pymavlink's mavlogdump with the oceano dialect.
 
-The log comes first, then the tool's own options, all handed on (``oceano logdump gcs.tlog
+The log comes first, then the tool's own options, all handed on (``oceano logdump gcs.records.tlog
 --types OCEANO_SAMPLE_BATCH`` runs ``mavlogdump.py --dialect oceano --types
-OCEANO_SAMPLE_BATCH gcs.tlog``); ``--tool mavgraph`` before the log runs mavgraph instead
-(``oceano logdump --tool mavgraph gcs.tlog GLOBAL_POSITION_INT.lat``). See :mod:`gcs.logtools`.
+OCEANO_SAMPLE_BATCH gcs.records.tlog``); ``--tool mavgraph`` before the log runs mavgraph instead
+(``oceano logdump --tool mavgraph gcs.records.tlog GLOBAL_POSITION_INT.lat``). See :mod:`gcs.records.logtools`.
 
 A rotated log (its index ``run.tlog.index``, its base name ``run.tlog`` or its folder) is read
-across its files in the order they were written (:func:`gcs.tlog.tlog_files`): mavlogdump runs
+across its files in the order they were written (:func:`gcs.records.tlog.tlog_files`): mavlogdump runs
 on each file in turn with the same options (a ``--format csv`` header is printed per file), and
 mavgraph is given every file.
 """
@@ -41,8 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from gcs.logtools import run_tool
-    from gcs.tlog import TlogError, tlog_files
+    from gcs.records.logtools import run_tool
+    from gcs.records.tlog import TlogError, tlog_files
 
     try:
         files = [str(f) for f in tlog_files(args.log)]

@@ -1,9 +1,9 @@
 """``oceano replay FILE.tlog``: run the fusion again from a tlog.
 
 A rotated log is given by its index (``run.tlog.index``), its base name (``run.tlog``) or its
-folder: every file is read in the order it was written (:func:`gcs.tlog.tlog_files`).
+folder: every file is read in the order it was written (:func:`gcs.records.tlog.tlog_files`).
 ``--standard-tlog OUT`` writes, instead, the standard messages the MAVLink endpoint would have
-served per vessel (:mod:`gcs.standard_tlog`), a tlog any MAVLink tool draws the tracks of.
+served per vessel (:mod:`gcs.records.standard_tlog`), a tlog any MAVLink tool draws the tracks of.
 """
 
 from __future__ import annotations
@@ -50,9 +50,9 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from gcs.config import ConfigError, load_config
-    from gcs.replay import replay_states
-    from gcs.service import core_config
-    from gcs.tlog import TlogError, tlog_files
+    from gcs.records.replay import replay_states
+    from gcs.records.tlog import TlogError, tlog_files
+    from gcs.service.shell import core_config
 
     try:
         cfg = core_config(load_config(args.config)) if args.config else None
@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _standard_tlog(args: argparse.Namespace, cfg) -> int:
     from gcs.errors import ConfigError
-    from gcs.standard_tlog import write_standard_tlog
+    from gcs.records.standard_tlog import write_standard_tlog
 
     if not args.time_scale > 0:
         raise ConfigError(f"--time-scale {args.time_scale}: must be positive")

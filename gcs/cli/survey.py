@@ -153,7 +153,7 @@ def _report(args: argparse.Namespace) -> int:
     import json
 
     from gcs.errors import StoreError, SurveyError
-    from gcs.store import Store
+    from gcs.records.store import Store
     from gcs.survey import from_record
     from gcs.survey.report import plot_report, report_figures
 

@@ -115,8 +115,8 @@ def run(args: argparse.Namespace) -> int:
 
     from gcs.bus import BusError
     from gcs.errors import GcsError
-    from gcs.web.guard import allowed_hosts, read_accounts, read_token_file
-    from gcs.web.run import WebOptions, serve
+    from gcs.operator.web.guard import allowed_hosts, read_accounts, read_token_file
+    from gcs.operator.web.run import WebOptions, serve
 
     try:
         host, port = _listen(args.listen)
@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--max-rate, --replay-speed and --command-timeout must be > 0")
         basemap = None
         if args.mission:
-            from gcs.web.basemap import load_basemap
+            from gcs.operator.web.basemap import load_basemap
 
             basemap = load_basemap(args.mission)
         bus = None if args.replay else client_config(args, connect_timeout_s=max(0.0, args.wait))

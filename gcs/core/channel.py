@@ -1,11 +1,11 @@
 """One network's radio channel as the core runs it: its plan, its cycle, whose turn it is.
 
 Each MAVLink network is one radio channel with its own time-division plan
-(:mod:`gcs.linkplan`), its own frame sequence (the GCS's :class:`~dialect.stream.Encoder` for
+(:mod:`gcs.core.linkplan`), its own frame sequence (the GCS's :class:`~dialect.stream.Encoder` for
 it) and its own cycle. :class:`Channel` keeps what the core tracks of one: the vessels in the
 registry on it (``members``), the plan and its id, the traffic it was planned for, the phase
 of its cycle, where the next uplink round robin starts, and when it last asked and got a
-replan. It is sans-IO and takes the time from its caller, like :class:`gcs.registry.Registry`;
+replan. It is sans-IO and takes the time from its caller, like :class:`gcs.core.registry.Registry`;
 the core (:class:`gcs.core.GcsCore`) holds one per network and does the planning and sending.
 
 A restarted GCS takes its plan back from the state DB (:meth:`Channel.restore`), but not the
@@ -29,9 +29,9 @@ import numpy as np
 from dialect.stream import Encoder
 from dialect.wrap import next_id
 
-from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
-from ..registry import LinkPresence
 from ..vessel_id import vessel_id
+from .linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
+from .registry import LinkPresence
 
 #: A network is replanned at most this often: a plan goes out in the network's next cycle, so
 #: planning more often than a few times a cycle changes nothing on the air.

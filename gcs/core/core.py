@@ -14,7 +14,7 @@ checks (:mod:`gcs.core.paths`), the durable records (:mod:`gcs.core.durability`)
 GCS's turn on the air (:mod:`gcs.core.transmit`), a :class:`~gcs.core.mission.MissionUplink` per
 vessel with a path.
 
-The channel is time-divided (:mod:`gcs.linkplan`): each cycle starts with the GCS HEARTBEAT
+The channel is time-divided (:mod:`gcs.core.linkplan`): each cycle starts with the GCS HEARTBEAT
 beacon, followed by the GCS's uplink (origin, link plans, commands, sub-waypoint windows,
 guidance, at most what the GCS slot holds), then every vessel's slot.
 
@@ -46,18 +46,18 @@ from planner.errors import FileRefusedError, PlannerError
 from planner.files import TRUSTED, FileAccess
 
 from ..errors import OperatorFileError
-from ..fusion import Fusion, report_interval_s
-from ..linkplan import ChannelPlan
-from ..registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from ..uplink import CommandUplink
 from ..vessel_id import VesselIdError, describe, network_of, vessel_id
 from . import downlink, durability, paths, verbs
 from .channel import Channel
 from .commands import CommandError, validate
+from .fusion import Fusion, report_interval_s
 from .keys import FleetKeys
+from .linkplan import ChannelPlan
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
+from .registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
 from .replan import PlanTables, Replanner
 from .transmit import GcsTransmitter, JoinSettings
 
@@ -87,7 +87,9 @@ class GcsCore:
         # boats with the key refuse anything unsigned, signed with another key, or replayed, and
         # the GCS refuses the same of their telemetry (unless a link accepts unsigned frames).
         self.keys = FleetKeys(signing_key, vessel_keys, wall, config.max_lead_s)
-        self._next_path_id = 1  # one counter for the fleet: a path id is never reused (gcs.store)
+        self._next_path_id = (
+            1  # one counter for the fleet: a path id is never reused (gcs.records.store)
+        )
         self._link_network: dict[str, int] = {}
         # One radio channel per network, each with its own time-division plan and cycle.
         self.channels: dict[int, Channel] = {}
@@ -111,7 +113,7 @@ class GcsCore:
         self.payloads = Payloads(config.fleet, config.origin)
         self._link_due: list[tuple[float, int]] = []  # heap of (next link report s, vessel id)
         self._pending: dict[int, list[dm.VesselSample]] = {}
-        self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.store)
+        self.dirty: set[int] = set()  # vessels whose durable state changed (see gcs.records.store)
         self.dirty_channels: set[int] = set()  # networks whose plan or its acknowledgements did
         self._standard_seq: dict[int, int] = {}
         self.stats = {
@@ -144,7 +146,7 @@ class GcsCore:
             "reserved_sysid": 0,
         }
         self.transmitter = GcsTransmitter(self.registry, self.keys, config.timing, self.stats)
-        #: Reads the files commands name: trusted until a shell serving operators binds it (gcs.service).
+        #: Reads the files commands name: trusted until a shell serving operators binds it (gcs.service.shell).
         self.files: FileAccess = TRUSTED
         #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> handler(args, now_s).
         self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
@@ -771,7 +773,7 @@ class GcsCore:
 
         The request is validated first (:func:`gcs.core.commands.validate`), and every verb plans
         what it changes before it changes anything: a refused command leaves the configuration,
-        the plans and the missions as they were. ``files``: this command's reader (:mod:`gcs.files`).
+        the plans and the missions as they were. ``files``: this command's reader (:mod:`gcs.operator.files`).
         """
         self.stats["commands"] += 1
         previous, self.files = self.files, files or self.files
@@ -822,7 +824,7 @@ class GcsCore:
 
     # -------------------------------------------------------------- durability
     def snapshot(self, vids: Iterable[int]) -> list:
-        """Durable records of these vessels (see :mod:`gcs.store`)."""
+        """Durable records of these vessels (see :mod:`gcs.records.store`)."""
         return durability.snapshot(
             [self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload
         )

@@ -67,7 +67,7 @@ class SampleAges:
 
 
 def plan_summary(plan) -> dict:
-    """A channel plan as the GCS summary shows it (a :class:`gcs.linkplan.ChannelPlan`)."""
+    """A channel plan as the GCS summary shows it (a :class:`gcs.core.linkplan.ChannelPlan`)."""
     return {
         "plan_id": plan.plan_id,
         "vessels": len(plan.slots),

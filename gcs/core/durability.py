@@ -12,7 +12,7 @@ counter.
 A network's durable record (:class:`gcs.core.records.ChannelRecord`) is its link plan and the plan
 id each of its vessels acknowledged, with the origin they hold: a restarted GCS runs the same plan
 (:meth:`gcs.core.channel.Channel.restore`), sends no boat a plan or an origin it holds, and
-takes each restored vessel back as *not yet heard* (:meth:`gcs.registry.Registry.restore`): in
+takes each restored vessel back as *not yet heard* (:meth:`gcs.core.registry.Registry.restore`): in
 its slot, not lost before :data:`RESTORE_GRACE_CYCLES` cycles, found by its first frame.
 """
 
@@ -20,13 +20,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from ..registry import Registry
 from ..uplink import CommandUplink
 from ..vessel_id import vessel_id
 from .channel import PHASE_LISTEN_CYCLES, Channel
 from .mission import mission_type, path_record
 from .model import Action, CoreConfig, Notice, Publish, Vessel
 from .records import ChannelRecord, VesselRecord
+from .registry import Registry
 
 #: A restored vessel is not declared lost before this many cycles after the restart (the listen
 #: for the boats' phase and the cycles after the first beacon): silent for that long, it is lost.

@@ -5,7 +5,7 @@ Each cycle the GCS announces, right after its beacon, a window of minislots (an 
 in which a vessel without a slot sends its HEARTBEAT in one minislot chosen at random, after a
 random number of windows that doubles with every unanswered try (binary exponential backoff, as
 802.11 and slotted ALOHA do). The window is the one the plan keeps after the vessel slots while there
-is room (:func:`gcs.linkplan.plan_channel`: a fleet that is still joining has most of the cycle),
+is room (:func:`gcs.core.linkplan.plan_channel`: a fleet that is still joining has most of the cycle),
 else two minislots taken from the end of the GCS's uplink slot every ``every_cycles``
 cycles (the others carry the link plans). The same message lists the vessels heard and given a slot whose
 OCEANO_LINK_PLAN is still on its way: they stop asking, and those whose slot was released (not
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from dialect.messages import JoinWindow
 
-from ..linkplan import HEARTBEAT_BYTES, ChannelPlan
+from .linkplan import HEARTBEAT_BYTES, ChannelPlan
 
 MAX_MINISLOTS = 64
 MAX_JOINED = 32

@@ -18,10 +18,10 @@ from dialect.units import BAUD
 from planner import GeoOrigin, VehicleLimits
 
 from ..errors import ConfigError
-from ..fusion import FusedState
-from ..linkplan import DEFAULT_GUARD_S, DEFAULT_SIGMAS
 from ..uplink import CommandUplink, UplinkTiming
 from ..vessel_id import describe, network_of, sysid_of
+from .fusion import FusedState
+from .linkplan import DEFAULT_GUARD_S, DEFAULT_SIGMAS
 from .mission import MissionSettings, MissionUplink
 
 

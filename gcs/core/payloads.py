@@ -4,7 +4,7 @@
 objects (their schema names and contract: :mod:`gcs.schemas`, defined once there) and the
 per-vessel entry of the ``status`` command, from what the core hands it: vessels, fused
 states, registry records, channel plans, fusion counts. States are rounded and placed on the
-globe together, a flush's worth at once (:func:`gcs._display.display_rows`), with the
+globe together, a flush's worth at once (:func:`gcs.core.display.display_rows`), with the
 linearised geodetic constants of the fleet's origin computed once. Nothing here changes the
 core's state.
 """
@@ -20,12 +20,12 @@ import numpy as np
 from dialect.modes import mode_name
 from planner import GeoOrigin
 
-from .._display import display_rows
-from ..fusion import FusedState
-from ..linkplan import ChannelPlan
-from ..registry import LinkPresence
 from ..schemas import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE
+from .display import display_rows
+from .fusion import FusedState
+from .linkplan import ChannelPlan
 from .model import Vessel
+from .registry import LinkPresence
 
 
 class Payloads:
@@ -185,7 +185,7 @@ class Payloads:
 
     @functools.cached_property
     def geo(self) -> np.ndarray:
-        """Constants of the linearised geodetic position of states (:func:`gcs._display.display_rows`).
+        """Constants of the linearised geodetic position of states (:func:`gcs.core.display.display_rows`).
 
         The degrees per metre come from the same pymap3d conversion the paths use, so states
         and paths agree; with the two second-order terms (the tangent plane's east axis leaving

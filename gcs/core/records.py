@@ -2,7 +2,7 @@
 
 Plain frozen dataclasses the core builds and takes back (:mod:`gcs.core.durability`,
 :func:`gcs.core.mission.path_record`, the mission uplinks' ``from_record``) and the state DB
-writes and reads (:mod:`gcs.store`, which imports them from here: the core knows nothing of
+writes and reads (:mod:`gcs.records.store`, which imports them from here: the core knows nothing of
 SQLite). A :class:`VesselRecord` is a vessel's kind, its next path id, its latest state payload
 and its mission (:class:`PathRecord`); a :class:`ChannelRecord` is a network's link plan and what
 each of its boats acknowledged.
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..linkplan import ChannelPlan
+from .linkplan import ChannelPlan
 
 __all__ = ["ChannelRecord", "PathRecord", "VesselRecord"]
 

@@ -2,7 +2,7 @@
 
 :class:`Replanner` is a collaborator the :class:`~gcs.core.core.GcsCore` holds (``core.replanner``),
 given only what it reads and changes of the core's state (:class:`PlanTables`): the traffic each network carries (oceano vessels in slots, standard vessels'
-streams as contention airtime), the plan :func:`gcs.linkplan.plan_channel` makes of it at the
+streams as contention airtime), the plan :func:`gcs.core.linkplan.plan_channel` makes of it at the
 configured rate, and the rule that replans a network at most every
 :data:`~gcs.core.channel.REPLAN_MIN_INTERVAL_S` when vessels come and go. A new plan is queued
 to every vessel whose slot moved; the lost timeout follows the longest cycle (:func:`lost_timeout_s`).
@@ -15,12 +15,12 @@ from dataclasses import dataclass
 
 from dialect.units import BITS_PER_BYTE_8N1
 
-from ..linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
-from ..registry import Registry
 from ..vessel_id import split, vessel_id
 from . import downlink
 from .channel import Channel
+from .linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
 from .model import Action, CoreConfig, Notice, Vessel
+from .registry import Registry
 
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
 #: lengthens the cycle lengthens the lost timeout with it, so a slow cycle never reads as loss.

@@ -1,6 +1,6 @@
 """The GCS's turn on the air: each network's cycle opens with the beacon, then the uplink slot.
 
-Every cycle of a network's plan (:mod:`gcs.linkplan`) the GCS sends its HEARTBEAT beacon (the
+Every cycle of a network's plan (:mod:`gcs.core.linkplan`) the GCS sends its HEARTBEAT beacon (the
 boats time their slots from it), the join window when one is due (:mod:`gcs.core.join`), the
 link plans due to two or more vessels as one frame (a fleet that joins), and then, within the
 bytes its slot holds, one frame per vessel per pass, round robin: first the setup each vessel
@@ -16,13 +16,13 @@ from dataclasses import dataclass
 import dialect as mav
 from dialect import messages as dm
 
-from ..linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
-from ..registry import Registry
 from ..uplink import UplinkTiming
 from .channel import Channel
 from .join import MAX_JOINED, join_window
 from .keys import FleetKeys
+from .linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from .model import Acked, Action, Notice, Send, Vessel
+from .registry import Registry
 
 MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
 #: An OCEANO_PATH_WINDOW's bytes on the air: 12 of MAVLink 2, 16 of header, 5 a point.

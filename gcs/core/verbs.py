@@ -21,7 +21,7 @@ from dialect.errors import DialectError
 from dialect.modes import RoverMode, mode_name
 
 from ..errors import CommandError
-from ..linkplan import LinkPlanError
+from .linkplan import LinkPlanError
 from .model import Action, Drive
 
 #: A :class:`gcs.core.core.GcsCore` (not imported: the core imports this module).

@@ -100,8 +100,8 @@ def load_raw_gnss(tlog: Path) -> dict[int, dict[str, np.ndarray]]:
         from_mavlink,
     )
     from dialect.stream import Frame, FrameParser
-    from gcs.linkplan import DEFAULT_STEPS
-    from gcs.tlog import read_tlog
+    from gcs.core.linkplan import DEFAULT_STEPS
+    from gcs.records.tlog import read_tlog
 
     rows: dict[int, list[tuple[float, float, float]]] = {}
     parser = FrameParser(datagram=True)
@@ -427,6 +427,10 @@ def load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
     truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
     if (cfg.out / "truth_std.npz").exists():
         truth.update(load_truth(cfg.out / "truth_std.npz"))
-    gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
+    gnss = (
+        load_raw_gnss(cfg.out / "gcs.records.tlog")
+        if (cfg.out / "gcs.records.tlog").exists()
+        else {}
+    )
     gnss.update(load_standard_samples(cfg.out / "states.jsonl"))
     return states, truth, gnss

@@ -33,9 +33,13 @@ class DemoConfig:
     # A run longer than a mission (benchmarks/soak.py --demo): a boat that finished is assigned its
     # mission again (gcs.demo.reassign), so only duration_s ends the run; files as a season keeps them.
     reassign: bool = False
-    truth: bool = True  # the boats keep their true track (truth.npz, the RMSE): it grows with the run
+    truth: bool = (
+        True  # the boats keep their true track (truth.npz, the RMSE): it grows with the run
+    )
     state_db: bool = False  # the GCS's state DB (gcs.db) beside the tlog
-    tlog_rotate_mb: float = 0.0  # the tlog rotated at this size (files gcs-<UTC start>.tlog); 0: one gcs.tlog
+    tlog_rotate_mb: float = (
+        0.0  # the tlog rotated at this size (files gcs-<UTC start>.tlog); 0: one gcs.records.tlog
+    )
 
     @property
     def summary_path(self) -> Path:

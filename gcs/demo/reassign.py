@@ -30,8 +30,15 @@ class Reassigner:
         A mission the GCS's ``assign`` knows (a bundled one's name).
     """
 
-    def __init__(self, endpoint: str, fleet: str, offsets_m: Mapping[int, tuple[float, float]],
-                 mission: str = "limfjord", retry_s: float = 120.0, timeout_s: float = 5.0) -> None:
+    def __init__(
+        self,
+        endpoint: str,
+        fleet: str,
+        offsets_m: Mapping[int, tuple[float, float]],
+        mission: str = "limfjord",
+        retry_s: float = 120.0,
+        timeout_s: float = 5.0,
+    ) -> None:
         self.endpoint, self.fleet, self.offsets_m = endpoint, fleet, dict(offsets_m)
         self.mission, self.retry_s, self.timeout_s = mission, retry_s, timeout_s
         self.assigned = 0  # commands the GCS accepted
@@ -67,8 +74,13 @@ class Reassigner:
         if self._bus is None:
             self._bus = FleetBus(BusConfig.client((self.endpoint,), fleet=self.fleet)).open()
         east, north = self.offsets_m[sysid]
-        payload = {"verb": "assign", "vessel": sysid, "mission": self.mission, "offset_m": [east, north],
-                   "start": True}
+        payload = {
+            "verb": "assign",
+            "vessel": sysid,
+            "mission": self.mission,
+            "offset_m": [east, north],
+            "start": True,
+        }
         try:
             reply = send_command(self._bus, None, payload, self.timeout_s)
         except BusError as exc:

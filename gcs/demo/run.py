@@ -88,9 +88,9 @@ def _write_gcs_config(
     lines = ['fleet = "demo"', 'states_out = "states.jsonl"']
     lines += ['state_db = "gcs.db"'] if cfg.state_db else []
     lines += (
-        ['tlog = "gcs.tlog"', ""]
+        ['tlog = "gcs.records.tlog"', ""]
         if not cfg.tlog_rotate_mb
-        else ["", "[tlog]", 'path = "gcs.tlog"', f"rotate_mb = {cfg.tlog_rotate_mb:g}", ""]
+        else ["", "[tlog]", 'path = "gcs.records.tlog"', f"rotate_mb = {cfg.tlog_rotate_mb:g}", ""]
     )
     lines += ["[[link]]", f'url = "udpin:127.0.0.1:{gcs_port}"', ""]
     if std_port is not None:
@@ -346,10 +346,10 @@ def run_demo(
     cfg.out.mkdir(parents=True, exist_ok=True)
     for stale in (
         "states.jsonl",
-        "gcs.tlog",
+        "gcs.records.tlog",
         "gcs.db",
         "gcs.db-wal",
-        "gcs.tlog.index",
+        "gcs.records.tlog.index",
         "truth_std.npz",
         "link_std.json",
         "sim_summary.json",
@@ -491,7 +491,7 @@ def _run(
             f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"]
         )
     if cfg.web_port is not None:  # the map console in a browser; another port if that one is taken
-        from gcs.web.guard import write_token_file
+        from gcs.operator.web.guard import write_token_file
 
         web = f"127.0.0.1:{cfg.web_port if _tcp_free(cfg.web_port) else free_tcp_port()}"
         token = write_token_file(

@@ -2,7 +2,7 @@
 
 :class:`ProxyEndpoint` opens the link, decides who is a client, and moves bytes between the
 link and the sans-IO :class:`~gcs.proxy.core.ProxyCore`. Who is a client: on ``udpout`` the one
-fixed peer; on ``udpin`` a sender admitted by a :class:`gcs.mavlink_out.PeerTable` (a valid
+fixed peer; on ``udpin`` a sender admitted by a :class:`gcs.proxy.mavlink_out.PeerTable` (a valid
 MAVLink frame first, at most ``MAX_PEERS`` and ``MAX_PER_HOST`` of one host, forgotten after
 ``SILENCE_S`` of silence: a UDP source can be forged, so this bounds the reflection; when the
 endpoint signs, a frame that passed the signature check first, and unsigned readers only in
@@ -20,8 +20,8 @@ import time
 from collections.abc import Callable, Iterable
 
 from ..link.transports import Link, TcpLink, open_link
-from ..mavlink_out import MAX_UNSIGNED, PeerAdmitted, PeerEvicted, PeerRefused, PeerTable
 from .core import Datagram, ProxyCore
+from .mavlink_out import MAX_UNSIGNED, PeerAdmitted, PeerEvicted, PeerRefused, PeerTable
 
 log = logging.getLogger("oceano.gcs.proxy")
 

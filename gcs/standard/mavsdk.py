@@ -21,9 +21,8 @@ from dataclasses import dataclass, field
 from dialect.messages import VesselSample
 from dialect.modes import RoverMode
 from dialect.units import BYTES_PER_S, e7_to_deg
-from planner import GeoOrigin, to_local
-
 from gcs.link.urls import parse_url
+from planner import GeoOrigin, to_local
 
 from .errors import StandardError, StandardTimeout
 from .mission import StandardMission, mission_items

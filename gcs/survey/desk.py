@@ -9,7 +9,7 @@ to the others (and a share back to a boat that came back). Routes go to the boat
 core's own ``assign_path`` and ``start``, so they are checked like any operator path.
 
 It returns what to publish as ``(survey id, kind, payload)`` with kind ``plan``, ``lines`` or
-``coverage``, and marks itself ``dirty`` when its durable record changed (:mod:`gcs.store`).
+``coverage``, and marks itself ``dirty`` when its durable record changed (:mod:`gcs.records.store`).
 """
 
 from __future__ import annotations

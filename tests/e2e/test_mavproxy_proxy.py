@@ -19,7 +19,7 @@ from shapely.geometry import LineString, Point
 
 import dialect as mav
 from dialect.stream import Frame, FrameParser
-from gcs.tlog import read_tlog
+from gcs.records.tlog import read_tlog
 from planner import GeoOrigin, to_geodetic
 from tests.e2e.mavproxy_session import MavproxySession
 from tests.e2e.proxy_fleet import proxy_fleet
@@ -111,7 +111,7 @@ def session(tmp_path_factory):
     steps["text"] = mp.text()
     steps["states"] = _states(out)
     steps["way"] = (out / "way_2.txt").read_text()
-    steps["tlog"] = out / "gcs.tlog"
+    steps["tlog"] = out / "gcs.records.tlog"
     return steps
 
 

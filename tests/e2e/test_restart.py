@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.tlog import read_tlog
+from gcs.records.tlog import read_tlog
 from tests.procs import (
     free_tcp_port,
     free_udp_port,
@@ -30,7 +30,7 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
     mission = tmp_path / "mission.toml"
     mission.write_text(MISSION)
     port = free_udp_port()
-    db, tlog = tmp_path / "gcs.db", tmp_path / "gcs.tlog"
+    db, tlog = tmp_path / "gcs.db", tmp_path / "gcs.records.tlog"
 
     def gcs(states: Path, summary: Path | None = None):
         args = [
@@ -85,7 +85,7 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
         # states the killed process had published, and its last record is of the moments before
         # the kill (the boat sends several frames a wall second at 10x: a tlog that buffered its
         # writes would lose its last seconds to kill -9). The 2 s allow for a loaded machine's stalls.
-        from gcs.replay import replay_states
+        from gcs.records.replay import replay_states
 
         assert len(list(replay_states(tlog))) >= n_run1
         last_t = list(read_tlog(tlog))[-1][0]

@@ -21,7 +21,7 @@ import pytest
 
 import dialect as mav
 from dialect.stream import Frame, FrameParser
-from gcs.tlog import read_tlog
+from gcs.records.tlog import read_tlog
 from tests.procs import free_udp_port, leg_mission, oceano_process, read_states, wait_until
 
 pytestmark = [pytest.mark.e2e, pytest.mark.timeout(420)]

@@ -15,7 +15,7 @@ from dialect import telemetry_codec as tc
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.core import CoreConfig, GcsCore, Notice
-from gcs.linkplan import DEFAULT_STEPS
+from gcs.core.linkplan import DEFAULT_STEPS
 from gcs.sitl.harness import Harness, truth_at
 from planner import bundled_mission_path, load_mission
 from simulator.fleet import SimFleet

@@ -20,7 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs.bus import BusConfig, FleetBus
-from gcs.console import FleetView, compass_deg, fleets_on_bus
+from gcs.operator.console import FleetView, compass_deg, fleets_on_bus
 from tests.gcs.test_bus import free_endpoint
 from tests.procs import wait_until
 

@@ -190,7 +190,7 @@ def test_garbage_and_bad_frames_are_counted_and_lose_nothing() -> None:
 
 
 def test_snapshot_and_restore_resume_without_resending_acknowledged_points(tmp_path) -> None:
-    from gcs.store import Store
+    from gcs.records.store import Store
 
     core = GcsCore(CoreConfig(cycle_s=1.0, window_points=20, lookahead_points=30))
     enc = Encoder(1, 1)
@@ -257,7 +257,7 @@ def test_a_refused_window_is_retried_on_the_timeout_not_in_a_loop() -> None:
 
 def test_state_positions_agree_with_the_geodetic_conversion_of_paths() -> None:
     from gcs.core import Vessel
-    from gcs.fusion import FusedState
+    from gcs.core.fusion import FusedState
     from planner import to_geodetic
 
     core = GcsCore()

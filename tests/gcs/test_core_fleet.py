@@ -13,7 +13,7 @@ from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import encode_payload
 from gcs.core import REPLAN_MIN_INTERVAL_S, CoreConfig, GcsCore, Notice, Send, Vessel
-from gcs.fusion import FusedState
+from gcs.core.fusion import FusedState
 from planner import to_geodetic
 
 N = 100  # what a 115 200 baud radio holds at 1 Hz

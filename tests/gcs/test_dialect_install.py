@@ -20,8 +20,8 @@ import dialect as mav
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.dialect_install import MANIFEST, DialectInstallError, install, uninstall
-from gcs.tlog import TlogWriter, read_tlog
+from gcs.records.dialect_install import MANIFEST, DialectInstallError, install, uninstall
+from gcs.records.tlog import TlogWriter, read_tlog
 from tests.procs import REPO
 
 MAVLOGDUMP = (

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from gcs.core.records import PathRecord, VesselRecord
-from gcs.lograte import RateLimitedLog
-from gcs.store import WAL_MAX_BYTES, Store
-from gcs.tlog import TlogWriter
+from gcs.records.lograte import RateLimitedLog
+from gcs.records.store import WAL_MAX_BYTES, Store
+from gcs.records.tlog import TlogWriter
 
 FRAME = bytes([0xFE, 0, 1, 1, 1, 0, 0x12, 0x34])  # a MAVLink 1 frame with an empty payload
 POINTS = 5000  # 120 kB of points: each write of a new path is one 120 kB transaction

@@ -19,7 +19,7 @@ from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig
 from gcs.link import LinkUrlError, TcpLink, is_datagram, open_link, parse_url
 from gcs.link.transports import frame_boundary
-from gcs.service import GcsService
+from gcs.service.shell import GcsService
 
 
 def _heartbeat(enc: Encoder) -> bytes:

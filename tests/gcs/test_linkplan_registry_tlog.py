@@ -9,8 +9,7 @@ import pytest
 import dialect as mav
 from dialect.stream import Encoder
 from gcs.config import ConfigError, config_from_dict, load_config
-from gcs.link.urls import LinkUrlError, parse_url
-from gcs.linkplan import (
+from gcs.core.linkplan import (
     DEFAULT_STEPS,
     HEARTBEAT_BYTES,
     LinkPlanError,
@@ -19,8 +18,9 @@ from gcs.linkplan import (
     price_batches,
     telemetry_frame_bytes,
 )
-from gcs.registry import DuplicateSysid, Registry, VesselLost
-from gcs.tlog import TlogError, TlogWriter, read_tlog
+from gcs.core.registry import DuplicateSysid, Registry, VesselLost
+from gcs.link.urls import LinkUrlError, parse_url
+from gcs.records.tlog import TlogError, TlogWriter, read_tlog
 
 
 @pytest.mark.parametrize("n", [1, 3, 5, 8, 12])

@@ -10,7 +10,7 @@ import dialect as mav
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
-from gcs.tlog import TlogWriter, read_tlog
+from gcs.records.tlog import TlogWriter, read_tlog
 from tests.procs import REPO
 
 

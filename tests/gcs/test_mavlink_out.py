@@ -13,8 +13,8 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig
-from gcs.mavlink_out import PeerAdmitted, PeerEvicted, PeerForgotten, PeerRefused, PeerTable
-from gcs.service import GcsService
+from gcs.proxy.mavlink_out import PeerAdmitted, PeerEvicted, PeerForgotten, PeerRefused, PeerTable
+from gcs.service.shell import GcsService
 from tests.procs import free_udp_port, wait_until_async
 
 

@@ -19,8 +19,8 @@ from dialect.messages import SampleBatch, Valid, VesselSample
 from dialect.stream import Encoder
 from gcs.core import CoreConfig, GcsCore
 from gcs.core.downlink import SampleAges
+from gcs.core.fusion import Fusion
 from gcs.errors import ConfigError
-from gcs.fusion import Fusion
 
 RATE_HZ, BATCH = 5, 5  # one frame of 5 samples a second per vessel, as benchmarks/gcs.py sends
 #: Bytes a run may leave held per sample received. Measured after the fix: 0.15 to 0.37 B a sample

@@ -18,7 +18,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig, MavlinkOutConfig, load_config
-from gcs.service import GcsService
+from gcs.service.shell import GcsService
 
 
 def _hb(enc: Encoder) -> bytes:

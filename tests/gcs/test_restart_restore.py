@@ -1,7 +1,7 @@
 """A restart that is quiet, without sockets: the restored plan, the boats' phase, the grace, the records.
 
-The sans-IO parts (:class:`gcs.core.channel.Channel`, :class:`gcs.registry.Registry`, the plan and
-channel records of :mod:`gcs.linkplan` and :mod:`gcs.store`) each on their own, then the whole core
+The sans-IO parts (:class:`gcs.core.channel.Channel`, :class:`gcs.core.registry.Registry`, the plan and
+channel records of :mod:`gcs.core.linkplan` and :mod:`gcs.records.store`) each on their own, then the whole core
 killed and restarted mid-mission against SITL boats on the simulated clock (:mod:`gcs.sitl.harness`).
 """
 
@@ -17,12 +17,12 @@ from dialect.modes import RoverMode
 from dialect.stream import Encoder, FrameParser
 from gcs.core import CoreConfig, GcsCore, Notice, Send
 from gcs.core.channel import PHASE_LISTEN_CYCLES, Channel, boats_phase
+from gcs.core.linkplan import VesselTraffic, plan_channel, plan_from_record, plan_record
 from gcs.core.records import ChannelRecord
+from gcs.core.registry import Registry, VesselFound, VesselLost
 from gcs.errors import LinkPlanError, StoreError
-from gcs.linkplan import VesselTraffic, plan_channel, plan_from_record, plan_record
-from gcs.registry import Registry, VesselFound, VesselLost
+from gcs.records.store import Store
 from gcs.sitl.harness import Harness
-from gcs.store import Store
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
 

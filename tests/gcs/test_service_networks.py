@@ -22,7 +22,7 @@ from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.bus import BusConfig, FleetBus, send_command
 from gcs.config import GcsConfig, LinkConfig
-from gcs.service import GcsService
+from gcs.service.shell import GcsService
 from tests.procs import free_tcp_port
 
 SYSID = 5

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from dialect.budget import ARDUPILOT_STREAM_HZ, REDUCED_STREAM_HZ, LinkParams, standard_boat
 from dialect.messages import Valid, VesselSample
 from gcs.core import CommandError, CoreConfig, Drive, GcsCore, Publish
-from gcs.linkplan import VesselTraffic, plan_channel
+from gcs.core.linkplan import VesselTraffic, plan_channel
 from gcs.standard import SampleBuilder, StandardError, StandardMission, decimate, mission_items
 from gcs.standard.mavsdk import link_timeout_s, mavsdk_url
 from planner import GeoOrigin, to_geodetic

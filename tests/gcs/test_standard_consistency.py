@@ -1,7 +1,7 @@
 """Seeded consistency of the GCS's fusion for a stock boat and an oceano boat (simulator clock).
 
 Three seeded 200 s runs of each kind on the Limfjord mission with 5 % of messages lost
-(:mod:`gcs.standard.seeded`), fused by :class:`gcs.fusion.Fusion`: RMS |e| / RMS σ within
+(:mod:`gcs.sitl.seeded`), fused by :class:`gcs.core.fusion.Fusion`: RMS |e| / RMS σ within
 0.9–1.1 and the 2-D NEES averaged over the runs inside its 95 % χ² band. The 20-run figures
 are ``benchmarks/stock_consistency.py``'s.
 """
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from estimator.consistency import chi2_band
-from gcs.standard.seeded import fuse, record
+from gcs.sitl.seeded import fuse, record
 
 SEEDS = (0, 1, 2)
 DURATION_S = 200.0
@@ -77,7 +77,7 @@ def test_stock_boat_that_stops_abruptly_is_followed_from_its_first_gated_report(
     # 2 m/s east, then stopped within one report (an ArduPilot boat holding at a waypoint): the
     # process model cannot predict that, the gate rejects the report, and the estimate restarts
     # from it rather than coasting on for ten reports.
-    from gcs.fusion import Fusion
+    from gcs.core.fusion import Fusion
 
     fusion = Fusion()
     fusion.set_kind(7, "standard")

@@ -18,9 +18,9 @@ import dialect as mav
 from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder, Frame, FrameParser
-from gcs.replay import replay_states
-from gcs.standard_tlog import write_standard_tlog
-from gcs.tlog import TlogWriter, read_tlog
+from gcs.records.replay import replay_states
+from gcs.records.standard_tlog import write_standard_tlog
+from gcs.records.tlog import TlogWriter, read_tlog
 from tests.procs import REPO
 
 N = 60  # samples per boat, 5 Hz: 11.8 s of boat time

@@ -154,7 +154,7 @@ def test_the_survey_verb_is_validated_before_anything_runs():
 def test_the_state_db_keeps_a_survey_and_refuses_a_bad_survey_row(tmp_path):
     import sqlite3
 
-    from gcs.store import Store
+    from gcs.records.store import Store
 
     book = _book()
     book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
@@ -180,7 +180,7 @@ def test_the_state_db_keeps_a_survey_and_refuses_a_bad_survey_row(tmp_path):
 
 
 def test_the_console_shows_coverage_and_line_states():
-    from gcs.console import FleetView
+    from gcs.operator.console import FleetView
 
     book = _book()
     book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})

@@ -16,7 +16,7 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.config import ConfigError, TlogConfig, config_from_dict
-from gcs.tlog import TlogError, TlogWriter, index_path, read_tlog, read_tlogs, tlog_files
+from gcs.records.tlog import TlogError, TlogWriter, index_path, read_tlog, read_tlogs, tlog_files
 from tests.procs import REPO
 
 T0 = 1_800_000_000.0  # 2027-01-15T08:00:00Z
@@ -207,7 +207,7 @@ def test_logdump_reads_a_rotated_log_across_its_files_in_order(tmp_path: Path) -
 def test_a_tlog_is_read_in_chunks_with_records_across_their_edges(
     tmp_path: Path, monkeypatch, chunk: int
 ) -> None:
-    import gcs.tlog
+    import gcs.records.tlog
 
     path, frames = tmp_path / "t.tlog", _frames(30)
     with TlogWriter(path) as w:
@@ -215,7 +215,7 @@ def test_a_tlog_is_read_in_chunks_with_records_across_their_edges(
             w.write(T0 + k, f)
     with open(path, "ab") as torn:
         torn.write(b"\x00" * 8 + frames[0][:3])
-    monkeypatch.setattr(gcs.tlog, "READ_CHUNK", chunk)
+    monkeypatch.setattr(gcs.records.tlog, "READ_CHUNK", chunk)
     assert list(read_tlog(path)) == [(T0 + k, f) for k, f in enumerate(frames)]
     with pytest.raises(TlogError, match=f"record at byte {w.bytes} is cut short"):
         list(read_tlog(path, strict=True))

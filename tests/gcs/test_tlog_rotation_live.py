@@ -16,9 +16,9 @@ from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.cli import main
 from gcs.config import load_config
-from gcs.replay import replay_states
-from gcs.service import core_config
-from gcs.tlog import index_path, read_tlog, tlog_files
+from gcs.records.replay import replay_states
+from gcs.records.tlog import index_path, read_tlog, tlog_files
+from gcs.service.shell import core_config
 from tests.procs import free_udp_port, oceano_process, wait_until
 
 BATCHES, PER_BATCH = 12, 5

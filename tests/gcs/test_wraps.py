@@ -21,7 +21,7 @@ from dialect.stream import Encoder
 from dialect.wrap import UINT32_RANGE
 from gcs.core import CoreConfig, GcsCore, Notice, Publish
 from gcs.core.channel import Channel
-from gcs.registry import Registry
+from gcs.core.registry import Registry
 from gcs.sitl.harness import Harness
 from gcs.standard.samples import SampleBuilder
 from gcs.uplink import PathUplink

@@ -89,7 +89,7 @@ def test_survey_report_of_a_state_db(tmp_path, capsys):
     import numpy as np
     from shapely.geometry import box
 
-    from gcs.store import Store
+    from gcs.records.store import Store
     from gcs.survey import SurveyBook, to_record
     from planner.survey_area import plan_lines
 

@@ -1,4 +1,4 @@
-"""The reader of named files (:mod:`planner.files`) and the GCS's read-ahead (:mod:`gcs.files`),
+"""The reader of named files (:mod:`planner.files`) and the GCS's read-ahead (:mod:`gcs.operator.files`),
 in process: devices, FIFOs and oversized files refused without reading them, links and ``..`` out of
 the folders refused like missing files, a read that hangs bounded by its timeout, hung reads capped."""
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from gcs.errors import CommandError, OperatorFileError
-from gcs.files import OperatorFiles, allowed_folders, named_files
+from gcs.operator.files import OperatorFiles, allowed_folders, named_files
 from planner.errors import FileRefusedError, MissionFileError
 from planner.files import TRUSTED, FileAccess
 from planner.geodesy import GeoOrigin

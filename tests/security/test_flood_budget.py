@@ -20,7 +20,7 @@ from dialect.budget import realistic_samples
 from dialect.signing import create_key_file
 from dialect.stream import Encoder
 from gcs.config import GcsConfig, LinkConfig
-from gcs.service import GcsService
+from gcs.service.shell import GcsService
 
 BOATS = (1, 2, 3)
 ROUNDS = 20

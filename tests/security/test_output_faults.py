@@ -24,8 +24,8 @@ from dialect import messages as dm
 from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.config import GcsConfig, LinkConfig
-from gcs.service import GcsService
-from gcs.store import Store
+from gcs.records.store import Store
+from gcs.service.shell import GcsService
 from tests.procs import free_udp_port
 
 DEV_FULL = Path("/dev/full")

@@ -32,7 +32,7 @@ from dialect.signing import SignatureVerifier, create_key_file
 from dialect.stream import Encoder, Frame, FrameParser
 from gcs.config import GcsConfig, LinkConfig, MavlinkOutConfig, load_config
 from gcs.errors import ConfigError
-from gcs.service import GcsService
+from gcs.service.shell import GcsService
 from tests.e2e.proxy_fleet import proxy_fleet
 from tests.procs import oceano_process, wait_until
 

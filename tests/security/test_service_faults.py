@@ -17,7 +17,7 @@ from dialect.budget import realistic_samples
 from dialect.stream import Encoder
 from gcs.config import GcsConfig, LinkConfig
 from gcs.core.commands import CommandError
-from gcs.service import CommandFailed, GcsService
+from gcs.service.shell import CommandFailed, GcsService
 
 
 class _Once:

@@ -2,7 +2,7 @@
 
 A page that rebinds its name to this machine, a local process with no login, a frame of another
 site, a full house of anonymous sockets and a password guesser: each is refused and counted, and a
-logged-in operator still gets in and commands. The policy's pure rules (:mod:`gcs.web.guard`) are
+logged-in operator still gets in and commands. The policy's pure rules (:mod:`gcs.operator.web.guard`) are
 checked without a socket at the end.
 """
 
@@ -16,9 +16,9 @@ import aiohttp
 import pytest
 from yarl import URL
 
-from gcs.web import server as server_module
-from gcs.web.feed import WebFeed
-from gcs.web.guard import (
+from gcs.operator.web import server as server_module
+from gcs.operator.web.feed import WebFeed
+from gcs.operator.web.guard import (
     FREE_FAILURES,
     Door,
     WebAccessFileError,
@@ -27,7 +27,7 @@ from gcs.web.guard import (
     read_token_file,
     write_token_file,
 )
-from gcs.web.server import WebServer
+from gcs.operator.web.server import WebServer
 
 TOKEN = "k" * 40
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -487,7 +487,7 @@ def test_sessions_expire_and_are_bounded() -> None:
     assert door.session(sid).user == "token"
     clock.now_s += 60.0
     assert door.session(sid) is None and door.session("x" * 65) is None
-    from gcs.web import guard
+    from gcs.operator.web import guard
 
     ann = door.open_session(guard.Session("ann", True, clock.now_s + 60.0))
     sids = [

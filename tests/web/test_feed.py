@@ -7,7 +7,7 @@ import json
 from shapely.geometry import Polygon
 
 from gcs.bus.client import PresenceSynced, Received, VesselPresence
-from gcs.web.feed import WebFeed
+from gcs.operator.web.feed import WebFeed
 
 FENCE = Polygon([(-100, -100), (100, -100), (100, 100), (-100, 100)])
 
@@ -93,7 +93,7 @@ def test_a_withdrawn_token_is_a_lost_vessel_alert_and_in_the_snapshot() -> None:
 
 
 def test_the_snapshot_carries_each_vessels_recent_track() -> None:
-    from gcs.web.feed import TRACK_POINTS
+    from gcs.operator.web.feed import TRACK_POINTS
 
     feed = WebFeed("f")
     for k in range(TRACK_POINTS + 10):
@@ -200,7 +200,7 @@ def test_a_survey_s_plan_lines_and_coverage_reach_the_browser_and_the_snapshot_a
     ]
     bad = Received("sub", "oceano/f/survey/s1/lines", b'{"schema": "oceano.survey.lines/9"}', None)
     assert feed.handle(bad, 0.0)[0] == [] and feed.view.surveys["s1"]["lines"]["lines"] == lines
-    from gcs.console import MAX_SURVEYS
+    from gcs.operator.console import MAX_SURVEYS
 
     for k in range(MAX_SURVEYS + 3):  # a flood of survey ids costs at most MAX_SURVEYS entries
         book.survey_id = f"x{k}"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gcs.web.outbox import Outbox
+from gcs.operator.web.outbox import Outbox
 
 
 def test_a_key_put_again_keeps_only_the_latest_value_in_its_first_place() -> None:

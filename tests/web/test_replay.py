@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from gcs.web.feed import WebFeed
-from gcs.web.replay import ReplayFileError, play, read_states
+from gcs.operator.web.feed import WebFeed
+from gcs.operator.web.replay import ReplayFileError, play, read_states
 
 
 def _write(path: Path, records: list) -> Path:
@@ -66,7 +66,7 @@ def test_a_missing_file_is_a_replay_error(tmp_path: Path) -> None:
 
 
 def test_a_tlog_that_is_not_one_is_a_replay_error(tmp_path: Path) -> None:
-    from gcs.web.replay import read_tlog_states
+    from gcs.operator.web.replay import read_tlog_states
 
     bad = tmp_path / "bad.tlog"
     bad.write_bytes(b"\x00" * 8 + b"not a mavlink frame at all")

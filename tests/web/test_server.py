@@ -15,9 +15,9 @@ import aiohttp
 import pytest
 
 from gcs.bus.client import Received
-from gcs.web.feed import WebFeed
-from gcs.web.guard import Door
-from gcs.web.server import MAX_IN_FLIGHT, WebServer
+from gcs.operator.web.feed import WebFeed
+from gcs.operator.web.guard import Door
+from gcs.operator.web.server import MAX_IN_FLIGHT, WebServer
 
 TOKEN = "t" * 32
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -140,7 +140,7 @@ def test_commands_are_passed_on_and_answered_and_bad_input_is_refused_and_counte
 
 
 def test_a_browser_past_the_bound_is_refused_and_counted(monkeypatch) -> None:
-    import gcs.web.server as server_module
+    import gcs.operator.web.server as server_module
 
     monkeypatch.setattr(server_module, "MAX_CLIENTS", 1)
 

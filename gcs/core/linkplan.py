@@ -1,0 +1,460 @@
+"""Time-division plan of the shared half-duplex channel.
+
+The GCS owns the airtime. Each cycle (1 s by default) starts with the GCS's HEARTBEAT beacon
+and the GCS's uplink slot, then the vessel slots, then the join window for vessels without a
+slot (while there is room). Every oceano vessel gets a slot long enough for one cycle of
+its telemetry plus a guard time, the radio's turnaround (a setting: ``guard_s``). A cycle of
+telemetry is one ``OCEANO_TELEMETRY`` frame per batch: the samples at the steps the plan
+gives (tied to the sensors' noise, :func:`dialect.telemetry_codec.steps_for_sigma`) with the
+vessel's status and path progress folded in, so no HEARTBEAT or PATH_ACK is planned for.
+``encoding="batch"`` plans the previous encoding (OCEANO_SAMPLE_BATCH, a HEARTBEAT a second
+and a PATH_ACK a cycle), kept to compare. Standard vessels (stock autopilots) cannot keep to a slot, so their
+expected traffic is reserved as contention airtime. When the requested rate does not fit, the
+plan lengthens batches, then lowers the rate, and says so; when nothing fits it raises
+:class:`LinkPlanError` naming what was asked and what the channel holds.
+
+Frame sizes come from the dialect's real encoder (a realistic batch, packed once per batch
+length), with a margin, not from constants typed in.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from dialect import telemetry_codec as tc
+from dialect.budget import realistic_samples
+from dialect.messages import LinkPlan, SampleBatch, Telemetry
+from dialect.stream import Encoder
+from dialect.units import BAUD, bytes_per_s
+
+from ..errors import LinkPlanError
+
+HEARTBEAT_BYTES = 21
+PATH_ACK_BYTES = 12 + 14
+SIGNATURE_BYTES = 13
+#: Guard between slots: a half-duplex radio's turnaround from receive to transmit plus the
+#: slot clock's jitter (s). The turnaround is the radio's; set ``guard_s`` for yours.
+DEFAULT_GUARD_S = 0.005
+#: The simulated sensors' 1-sigma noise (m, m/s, m/s^2, rad, rad/s), in sample order.
+DEFAULT_SIGMAS = (0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005)
+DEFAULT_STEPS = tc.steps_for_sigma(DEFAULT_SIGMAS)
+#: A join request's minislot (s): a HEARTBEAT's 22 ms and a guard; and how many a window has at most.
+DEFAULT_JOIN_MINISLOT_S = 0.03
+MAX_JOIN_MINISLOTS = 24
+JOIN_SHARE = 0.6  # of the airtime free after the slots, for the join window
+
+
+@dataclass(frozen=True)
+class VesselTraffic:
+    """What a vessel asks of the channel."""
+
+    sysid: int
+    kind: str = "oceano"  # "oceano" or "standard"
+    standard_bytes_per_s: float = 0.0  # for standard vessels: their expected stream traffic
+
+
+@dataclass(frozen=True)
+class Slot:
+    sysid: int
+    start_s: float
+    len_s: float
+
+
+@dataclass(frozen=True)
+class ChannelPlan:
+    """A cycle: the GCS slot first, then one slot per oceano vessel."""
+
+    plan_id: int
+    cycle_s: float
+    rate_hz: float
+    batch_len: int
+    gcs_slot_s: float
+    slots: tuple[Slot, ...]
+    contention_s: float  # per cycle, reserved for standard vessels
+    utilisation: float
+    bytes_per_s: float
+    notes: tuple[str, ...] = ()
+    step_mult: tuple[int, ...] = tc.FULL_STEPS
+    guard_s: float = DEFAULT_GUARD_S
+    join_start_s: float = 0.0  # the join window, from the end of the beacon (as the slots)
+    join_len_s: float = 0.0  # 0: the channel is full (see gcs.core.join)
+
+    def slot_of(self, sysid: int) -> Slot | None:
+        return next((s for s in self.slots if s.sysid == sysid), None)
+
+    def message_for(self, sysid: int, std_interval_s: float = 0.0) -> LinkPlan:
+        slot = self.slot_of(sysid)
+        if slot is None:
+            raise LinkPlanError(f"system {sysid} has no slot in plan {self.plan_id}")
+        return LinkPlan(
+            sysid,
+            self.plan_id,
+            self.rate_hz,
+            self.batch_len,
+            self.cycle_s,
+            slot.start_s,
+            slot.len_s,
+            std_interval_s,
+            step_mult=self.step_mult,
+        )
+
+    def message_for_many(self, sysids: Sequence[int], std_interval_s: float = 0.0) -> LinkPlan:
+        """One OCEANO_LINK_PLAN (``target_system`` 0) for the vessels ``sysids``, which lie within 32
+        consecutive slots of the plan: what a fleet that joins gets in one frame instead of one each."""
+        index = {s.sysid: k for k, s in enumerate(self.slots)}
+        ks = sorted(index[s] for s in sysids if s in index)
+        if not ks or ks[-1] - ks[0] >= 32:
+            raise LinkPlanError(
+                f"systems {sorted(sysids)}: need 1-32 consecutive slots of plan {self.plan_id}"
+            )
+        wanted = set(sysids)
+        order = tuple(s.sysid if s.sysid in wanted else 0 for s in self.slots[ks[0] : ks[-1] + 1])
+        first = self.slots[ks[0]]
+        step = self.slots[1].start_s - self.slots[0].start_s if len(self.slots) > 1 else first.len_s
+        return LinkPlan(
+            0,
+            self.plan_id,
+            self.rate_hz,
+            self.batch_len,
+            self.cycle_s,
+            first.start_s,
+            first.len_s,
+            std_interval_s,
+            target_component=0,
+            step_mult=self.step_mult,
+            slot_step_s=round(step, 3),
+            slot_order=order,
+        )
+
+    @property
+    def uplink_bytes_per_cycle(self) -> int:
+        """Bytes the GCS may send in its slot after the beacon (a guard before the first vessel's)."""
+        return max(0, int((self.gcs_slot_s - self.guard_s) * self.bytes_per_s) - HEARTBEAT_BYTES)
+
+
+@functools.lru_cache(maxsize=64)
+def batch_frame_bytes(batch_len: int, signed: bool = False) -> int:
+    """Largest frame of a realistic run packed in batches of ``batch_len`` (bytes on the air)."""
+    samples = realistic_samples(n=max(40, 4 * batch_len))
+    enc = Encoder(1, 1)
+    sizes = [
+        len(enc.encode(SampleBatch(tuple(samples[i : i + batch_len]))))
+        for i in range(0, len(samples) - batch_len + 1, batch_len)
+    ]
+    return max(sizes) + (SIGNATURE_BYTES if signed else 0)
+
+
+@functools.lru_cache(maxsize=256)
+def telemetry_frame_bytes(
+    batch_len: int, steps: tuple[int, ...] = DEFAULT_STEPS, signed: bool = False
+) -> int:
+    """Largest OCEANO_TELEMETRY frame of a realistic run in batches of ``batch_len`` at ``steps``,
+    with a path's progress in the status (bytes on the air)."""
+    samples = realistic_samples(n=max(40, 4 * batch_len))
+    enc = Encoder(1, 1)
+    status = tc.Status(10, True, False, (1, 350, 320, False))
+    coarse = steps != tc.FULL_STEPS
+    sizes = [
+        len(enc.encode(Telemetry(tuple(samples[i : i + batch_len]), status, steps, coarse)))
+        for i in range(0, len(samples) - batch_len + 1, batch_len)
+    ]
+    return max(sizes) + (SIGNATURE_BYTES if signed else 0)
+
+
+def _vessel_bytes_per_cycle(
+    cycle_s: float,
+    rate_hz: float,
+    batch_len: int,
+    signed: bool,
+    margin: float,
+    encoding: str,
+    steps: tuple[int, ...],
+) -> float:
+    batches = math.ceil(rate_hz * cycle_s / batch_len - 1e-9)
+    if encoding == "telemetry":
+        return batches * telemetry_frame_bytes(batch_len, steps, signed) * (1.0 + margin)
+    extra = SIGNATURE_BYTES if signed else 0
+    heartbeats = math.ceil(cycle_s - 1e-9)  # 1 Hz
+    # A progress report (PATH_ACK) every cycle keeps the GCS's view of the path fresh.
+    raw = (
+        batches * batch_frame_bytes(batch_len, signed)
+        + heartbeats * (HEARTBEAT_BYTES + extra)
+        + (PATH_ACK_BYTES + extra)
+    )
+    return raw * (1.0 + margin)
+
+
+def plan_channel(
+    vessels: Sequence[VesselTraffic],
+    *,
+    baud: int = BAUD,
+    rate_hz: float = 5.0,
+    cycle_s: float = 1.0,
+    uplink_reserve: float = 0.15,
+    guard_s: float = DEFAULT_GUARD_S,
+    margin: float = 0.05,
+    signed: bool = False,
+    plan_id: int = 1,
+    max_cycle_s: float = 4.0,
+    min_rate_hz: float = 1.0,
+    steps: tuple[int, ...] = DEFAULT_STEPS,
+    encoding: str = "telemetry",
+    order: Sequence[int] = (),
+    join_minislot_s: float = DEFAULT_JOIN_MINISLOT_S,
+) -> ChannelPlan:
+    """Plan the channel for ``vessels``.
+
+    Every oceano vessel sends one batch of ``rate_hz * cycle_s`` samples per cycle in its slot,
+    at the step multiples ``steps`` (``FULL_STEPS``: full resolution). When that does not fit,
+    the cycle is lengthened (longer batches: less overhead, more latency) up to
+    ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``. Slots follow ``order``
+    (the previous plan's), then the new vessels by system id: a vessel that joins then changes
+    no other vessel's slot, and only it needs a new OCEANO_LINK_PLAN.
+    """
+    if baud <= 0 or not 0 <= uplink_reserve < 1 or cycle_s <= 0 or rate_hz <= 0 or guard_s < 0:
+        raise LinkPlanError(
+            f"baud={baud}, rate_hz={rate_hz}, uplink_reserve={uplink_reserve}, cycle_s={cycle_s}, "
+            f"guard_s={guard_s}: need baud > 0, rate > 0, reserve in [0, 1), cycle > 0, guard >= 0"
+        )
+    if encoding not in ("telemetry", "batch"):
+        raise LinkPlanError(f"encoding={encoding!r}: need 'telemetry' or 'batch'")
+    steps = tc.check_steps(steps)
+    bps = bytes_per_s(baud)
+    present = {v.sysid for v in vessels if v.kind == "oceano"}
+    kept = list(dict.fromkeys(s for s in order if s in present))
+    oceano = kept + sorted(present - set(kept))
+    contention_per_s = sum(v.standard_bytes_per_s for v in vessels if v.kind != "oceano") / bps
+    notes: list[str] = []
+    tried = []
+    rate = rate_hz
+    chosen = None
+    while chosen is None:
+        cycle = cycle_s
+        while cycle <= max_cycle_s + 1e-9:
+            batch = max(1, round(rate * cycle))
+            per = (
+                _vessel_bytes_per_cycle(cycle, rate, batch, signed, margin, encoding, steps) / bps
+                + guard_s
+            )
+            # Whole milliseconds, as the link plan carries them: the slots then lie exactly a
+            # step apart, and one OCEANO_LINK_PLAN can place a whole run of them.
+            per = math.ceil(per * 1000 - 1e-6) / 1000
+            need = uplink_reserve * cycle + contention_per_s * cycle + per * len(oceano)
+            tried.append(f"{rate:g} Hz, {cycle:g} s cycle: {need / cycle:.0%}")
+            if need <= cycle and batch <= 255:
+                chosen = (rate, cycle, batch, per, need)
+                break
+            cycle += cycle_s
+        if chosen is None:
+            if rate <= min_rate_hz:
+                raise LinkPlanError(
+                    f"{len(oceano)} oceano vessels and {len(vessels) - len(oceano)} standard ones do not fit "
+                    f"{baud} baud with {uplink_reserve:.0%} uplink reserve (tried {'; '.join(tried)})"
+                )
+            rate = max(min_rate_hz, rate / 2)
+    rate, cycle, batch, per, need = chosen
+    if (rate, cycle) != (rate_hz, cycle_s):
+        notes.append(
+            f"asked {rate_hz:g} Hz in a {cycle_s:g} s cycle; the channel holds {rate:g} Hz in a "
+            f"{cycle:g} s cycle (batches of {batch})"
+        )
+    # The GCS's slot opens the cycle, then the vessel slots in ``order`` (a vessel that joins
+    # takes the next slot and moves none of the others), then the join window (``JOIN_SHARE``
+    # of what is free after them). The rest stays free: a boat whose clock runs a little slow
+    # (a sped-up simulation on a busy machine) still ends its slot before the next beacon.
+    gcs_slot = uplink_reserve * cycle
+    beacon_s = HEARTBEAT_BYTES / bps  # vessels time their slots from the end of the beacon
+    first_ms, per_ms = round((gcs_slot - beacon_s) * 1000), round(per * 1000)
+    slots = [
+        Slot(sysid, (first_ms + i * per_ms) / 1000, round(per - guard_s, 3))
+        for i, sysid in enumerate(oceano)
+    ]
+    free_from = gcs_slot + per * len(oceano)
+    free = cycle - free_from - contention_per_s * cycle
+    join_len = 0.0
+    if join_minislot_s > 0 and free >= 2 * join_minislot_s:
+        join_len = join_minislot_s * min(
+            MAX_JOIN_MINISLOTS, max(2, int(free * JOIN_SHARE / join_minislot_s + 1e-9))
+        )
+    return ChannelPlan(
+        plan_id,
+        cycle,
+        rate,
+        batch,
+        gcs_slot,
+        tuple(slots),
+        contention_per_s * cycle,
+        need / cycle,
+        bps,
+        tuple(notes),
+        steps if encoding == "telemetry" else tc.FULL_STEPS,
+        guard_s,
+        round(free_from - beacon_s, 3),
+        join_len,
+    )
+
+
+PLAN_RECORD_SCHEMA = "oceano.link-plan/1"
+
+
+def plan_record(plan: ChannelPlan) -> dict:
+    """``plan`` as a JSON object (:func:`plan_from_record` takes it back exactly): what a state DB
+    keeps, so that a restarted GCS runs the plan its boats still keep to."""
+    return {
+        "schema": PLAN_RECORD_SCHEMA,
+        "plan_id": plan.plan_id,
+        "cycle_s": plan.cycle_s,
+        "rate_hz": plan.rate_hz,
+        "batch_len": plan.batch_len,
+        "gcs_slot_s": plan.gcs_slot_s,
+        "slots": [[s.sysid, s.start_s, s.len_s] for s in plan.slots],
+        "contention_s": plan.contention_s,
+        "utilisation": plan.utilisation,
+        "bytes_per_s": plan.bytes_per_s,
+        "notes": list(plan.notes),
+        "step_mult": list(plan.step_mult),
+        "guard_s": plan.guard_s,
+        "join_start_s": plan.join_start_s,
+        "join_len_s": plan.join_len_s,
+    }
+
+
+def plan_from_record(doc: object) -> ChannelPlan:
+    """The plan a :func:`plan_record` object holds; raises :class:`LinkPlanError` naming the field
+    of one that is not a plan (read from a file: nothing in it is trusted)."""
+    if not isinstance(doc, dict) or doc.get("schema") != PLAN_RECORD_SCHEMA:
+        raise LinkPlanError(
+            f"link plan record: expected a JSON object of schema {PLAN_RECORD_SCHEMA!r}"
+        )
+
+    def num(name: str, lo: float, hi: float) -> float:
+        v = doc.get(name)
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not (math.isfinite(v) and lo <= v <= hi)
+        ):
+            raise LinkPlanError(
+                f"link plan record: {name} = {v!r}: expected a number in {lo:g}..{hi:g}"
+            )
+        return v
+
+    plan_id = num("plan_id", 1, 65535)
+    cycle = num("cycle_s", 1e-3, 3600.0)
+    batch = num("batch_len", 1, 255)
+    if plan_id != int(plan_id) or batch != int(batch):
+        raise LinkPlanError(
+            f"link plan record: plan_id = {plan_id!r}, batch_len = {batch!r}: expected integers"
+        )
+    slots, seen = [], set()
+    raw = doc.get("slots")
+    if not isinstance(raw, list) or len(raw) > 254:
+        raise LinkPlanError(
+            "link plan record: slots: expected a list of at most 254 [sysid, start_s, len_s]"
+        )
+    for k, item in enumerate(raw):
+        ok = (
+            isinstance(item, list)
+            and len(item) == 3
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in item)
+        )
+        if ok:
+            sysid, start, length = item
+            ok = (
+                sysid == int(sysid)
+                and 1 <= sysid <= 254
+                and sysid not in seen
+                and math.isfinite(start)
+                and math.isfinite(length)
+                and start >= 0
+                and length > 0
+                and start + length <= cycle + 1e-9
+            )
+        if not ok:
+            raise LinkPlanError(
+                f"link plan record: slots[{k}] = {item!r}: expected [sysid 1..254 (once), start_s "
+                f">= 0, len_s > 0] within the {cycle:g} s cycle"
+            )
+        seen.add(int(sysid))
+        slots.append(Slot(int(sysid), float(start), float(length)))
+    notes, steps = doc.get("notes"), doc.get("step_mult")
+    if not (
+        isinstance(notes, list)
+        and all(isinstance(n, str) and len(n) <= 1000 for n in notes)
+        and len(notes) <= 16
+    ):
+        raise LinkPlanError("link plan record: notes: expected a list of at most 16 strings")
+    try:
+        steps = tc.check_steps(tuple(steps)) if isinstance(steps, list) else None
+    except (ValueError, TypeError) as exc:
+        raise LinkPlanError(f"link plan record: step_mult: {exc}") from None
+    if steps is None:
+        raise LinkPlanError("link plan record: step_mult: expected a list of step multiples")
+    return ChannelPlan(
+        int(plan_id),
+        float(cycle),
+        num("rate_hz", 1e-3, 1000.0),
+        int(batch),
+        num("gcs_slot_s", 0.0, cycle),
+        tuple(slots),
+        num("contention_s", 0.0, cycle),
+        num("utilisation", 0.0, 1.0 + 1e-9),
+        num("bytes_per_s", 1e-3, 1e9),
+        tuple(notes),
+        steps,
+        num("guard_s", 0.0, cycle),
+        num("join_start_s", 0.0, cycle),
+        num("join_len_s", 0.0, cycle),
+    )
+
+
+def price_batches(
+    rate_hz: float = 5.0,
+    cycle_s: float = 1.0,
+    *,
+    signed: bool = False,
+    max_cycle_s: float = 4.0,
+    min_rate_hz: float = 1.0,
+    steps: tuple[int, ...] = DEFAULT_STEPS,
+) -> None:
+    """Price every batch length a plan of these settings may choose, ahead of the first plan.
+
+    :func:`batch_frame_bytes` packs a realistic run the first time it sees a length (1-2 ms
+    each, ~20 ms for all); a GCS does this at start-up rather than while a fleet it has just
+    found waits for its plan. A plan for a channel of 1 baud tries every combination and fits
+    none.
+    """
+    try:
+        plan_channel(
+            [VesselTraffic(1)],
+            baud=1,
+            rate_hz=rate_hz,
+            cycle_s=cycle_s,
+            signed=signed,
+            max_cycle_s=max_cycle_s,
+            min_rate_hz=min_rate_hz,
+            steps=steps,
+        )
+    except LinkPlanError:
+        pass
+
+
+__all__ = [
+    "DEFAULT_GUARD_S",
+    "DEFAULT_SIGMAS",
+    "DEFAULT_STEPS",
+    "PLAN_RECORD_SCHEMA",
+    "ChannelPlan",
+    "LinkPlanError",
+    "Slot",
+    "VesselTraffic",
+    "batch_frame_bytes",
+    "plan_channel",
+    "plan_from_record",
+    "plan_record",
+    "price_batches",
+    "telemetry_frame_bytes",
+]

@@ -1,0 +1,35 @@
+"""Replay a tlog through the fusion: the same frames in the same order give the same states.
+
+The live GCS writes every datagram to its tlog before processing it; feeding the records to a
+fresh :class:`~gcs.core.GcsCore` in file order reproduces every fused state it published. The
+frames the GCS itself sent (system id 255; the tlog holds both directions) are skipped. A rotated
+log (its index, base name or folder; :func:`gcs.records.tlog.tlog_files`) is read file after file, as one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+from dialect.messages import GCS_SYSTEM_ID
+from dialect.stream import MAGIC_V2
+
+from ..core import CoreConfig, GcsCore, Publish
+from .tlog import read_tlogs
+
+
+def source_system(frame: bytes) -> int:
+    """The system id in a MAVLink 1 or 2 frame's header."""
+    return frame[5] if frame[0] == MAGIC_V2 else frame[3]
+
+
+def replay_states(path: str | Path, config: CoreConfig = CoreConfig()) -> Iterator[dict]:
+    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in order."""
+    core = GcsCore(config)
+    core.add_link("replay", datagram=True)
+    for t_s, frame in read_tlogs(path):
+        if source_system(frame) == GCS_SYSTEM_ID:
+            continue  # what the GCS sent (the tlog holds both directions): not input to replay
+        for action in core.receive("replay", "tlog", frame, t_s):
+            if isinstance(action, Publish) and action.what == "state":
+                yield action.payload

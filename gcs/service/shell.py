@@ -1,0 +1,245 @@
+"""The GCS service: the protocol core, its links, Zenoh, the records and MAVLink out, on asyncio.
+
+:class:`GcsService` only composes: it holds the sans-IO :class:`gcs.core.GcsCore`, one
+collaborator per job around it, and carries the core's actions to them: the oceano links and
+the tlog (:mod:`gcs.service.shell.links`), the stock autopilots over MAVSDK (:mod:`gcs.service.shell.standard`),
+MAVLink out (:mod:`gcs.service.shell.proxies`), the state DB (:mod:`gcs.service.shell.persistence`), the bus and the
+``--states-out`` lines (:mod:`gcs.service.shell.publisher`, :mod:`gcs.service.shell.states`), the words
+(:mod:`gcs.service.shell.words`), the commands (:mod:`gcs.service.shell.commands`), its reports
+(:mod:`gcs.service.shell.report`), the survey (:mod:`gcs.survey.shell`) and, among several GCS, the mesh
+(:mod:`gcs.mesh`). Operator commands arrive on a Zenoh thread and are handed to the event loop,
+so the core is only ever touched from one thread.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import time
+from collections.abc import Callable
+from typing import Any
+
+from ..config import GcsConfig
+from ..core import Alive, CoreConfig, Drive, Forget, GcsCore, Notice, Publish, Send
+from ..core.linkplan import price_batches
+from ..errors import CommandFailed
+from ..mesh import MeshWatch
+from .commands import OperatorCommands, operator_files
+from .links import FusePump, RadioLinks
+from .persistence import Persistence
+from .proxies import MavlinkOut
+from .publisher import FleetPublisher
+from .report import ServiceReport
+from .standard import StandardLinks
+from .states import StatesWriter
+from .stats import ServiceStats
+from .words import SUMMARY_PERIOD_S, Narrator, log, words
+
+TICK_S = 0.01
+
+
+def core_config(cfg: GcsConfig) -> CoreConfig:
+    """The core's configuration of a GCS configuration, with its geofence file loaded."""
+    geofence = None
+    if cfg.geofence:
+        from planner import load_geofence
+
+        geofence = load_geofence(cfg.geofence, cfg.origin.geo)
+    return cfg.core(geofence)
+
+
+class GcsService:
+    """Run with ``await service.run(stop_event)``; ``bus`` is a :class:`gcs.bus.FleetBus` or None,
+    ``mesh`` this GCS's role among others (a :class:`gcs.mesh.MeshShell`) or None."""
+
+    def __init__(
+        self,
+        config: GcsConfig,
+        bus: Any = None,
+        clock: Callable[[], float] = time.monotonic,
+        wall: Callable[[], float] = time.time,
+        time_scale: float = 1.0,
+        summary_period_s: float = SUMMARY_PERIOD_S,
+        mesh: Any = None,
+    ) -> None:
+        from ..keyfiles import load_key_set
+        from ..proxy.keys import proxy_signings
+        from ..survey.shell import SurveyShell
+
+        self.config, self.bus, self.mesh, self.clock, self.wall = config, bus, mesh, clock, wall
+        ks = load_key_set(config.signing_key, config.signing_key_dir)  # FILE.prev too, mid-rotation
+        # Signing timestamps are Unix time: the verifier's clock is the wall clock, unscaled.
+        cc = core_config(config)
+        self.core = core = GcsCore(cc, signing_key=ks.fleet, vessel_keys=ks.vessels, wall=wall)
+        core.rekey(ks.fleet, ks.vessels, ks.previous_fleet, ks.previous_vessels)
+        # The operators' own keys, checked now (ConfigError), before any link or endpoint opens.
+        signings = proxy_signings(config, ks.fleet, ks.vessels, wall)
+        if mesh is not None:
+            core.transmitter.fenced = mesh.role.fenced  # the transmit gate is the role's
+        self.stats = stats = ServiceStats()
+        self.ready = asyncio.Event()
+        execute, fault = self._execute, stats.fault
+        self.fuse = FusePump(core, execute, fault)  # one fuse after each burst of input
+        ready = self.fuse.ready
+        # Opened before anything runs: a tlog or state DB that cannot be used is a GcsError now
+        # (TlogOpenError, StoreError), not a surprise once boats are driven.
+        self.radio = radio = RadioLinks(core, config, wall, clock, stats, execute, ready)
+        self.states = states = StatesWriter(config.states_out)
+        self.publisher = FleetPublisher(bus, states, stats, wall, lambda: self._standing_by)
+        self.persistence = db = Persistence(core, config.state_db, config.fresh_state, clock, fault)
+        self.standard = StandardLinks(
+            core, config, clock, time_scale, states, execute, ready, fault
+        )
+        self.mavlink_out = out = MavlinkOut(core, config, signings, clock, time_scale, execute)
+        self.files = files = operator_files(core, config)
+        self.narrator = Narrator(core, config, stats, bus, mesh, clock, summary_period_s)
+        self.report = report = ServiceReport(core, stats, files, radio, db, out, bus, mesh, clock)
+        status = report.service_status
+        self.commands = OperatorCommands(core, config, files, stats, mesh, clock, execute, status)
+        self.survey = SurveyShell(core, config.survey, db.store, bus, execute, fault)
+        self.watch = None
+        if mesh is not None:
+            self.watch = MeshWatch(mesh, core, radio.links, bus, execute, self._publish, wall)
+
+    # -------------------------------------------------------------------- setup
+    async def _open(self) -> None:
+        if self.mesh is not None:
+            # a network another GCS owns: NetworkClaimed, before any link opens
+            for note in self.mesh.open():
+                words.warning("%s", note)
+        if self.persistence.store is not None:
+            records, actions = self.persistence.restore()
+            self._execute(actions)
+            self.commands.restored(records)
+            self.narrator.restored()  # said in the run that saw them end
+            self.survey.restore()
+        for i, lc in enumerate(self.config.links):
+            if lc.kind == "standard":
+                self.standard.open(f"link{i}", lc.url, lc.network)
+            else:
+                await self.radio.open(f"link{i}", lc)
+        await self.mavlink_out.open()
+        if self.bus is not None:
+            from ..bus import asyncio_handler
+
+            # Zenoh calls the handler on its own thread; the core is only touched on the loop's.
+            handler = asyncio_handler(asyncio.get_running_loop(), self.command_async)
+            self.bus.serve_commands(handler, gcs_name=None if self.mesh is None else self.mesh.name)
+
+    def local_address(self, i: int = 0) -> tuple[str, int]:
+        return self.radio.local_address(f"link{i}")
+
+    def proxy_address(self, i: int = 0) -> tuple[str, int]:
+        """Where MAVLink-out endpoint ``i`` listens (or sends from)."""
+        return self.mavlink_out.endpoints[i].local_address
+
+    # ------------------------------------------------------------------ actions
+    def _execute(self, actions) -> None:
+        # A vessel found, lost or forgotten comes as an Alive or Forget action and its Notice:
+        # those notices are the fleet's news, said without -v.
+        news: set[int] = set()
+        actions = list(actions)
+        self.survey.observe(actions, self.clock())
+        for a in actions:
+            if isinstance(a, Send):
+                self.radio.send(a)
+            elif isinstance(a, Publish):
+                self._publish(a)
+            elif isinstance(a, Alive):
+                news.add(a.vid)
+                self.publisher.alive(a)
+            elif isinstance(a, Drive):
+                self.standard.drive(a)
+            elif isinstance(a, Forget):
+                news.add(a.vid)
+                self._forget(a.vid)
+            elif isinstance(a, Notice):
+                self.narrator.notice(a, news)
+
+    def _forget(self, vid: int) -> None:
+        """A vessel gone for the retention time: off the bus and out of the state DB."""
+        self.commands.forget(vid)
+        self.narrator.forget(vid)
+        self.publisher.forget(vid)
+        self.persistence.forget(vid)
+
+    def _publish(self, a: Publish) -> None:
+        if a.what == "state" and not self._standing_by:
+            # once the vessel's position is known: plan from there
+            self.commands.assign_configured(a.vid)
+        self.publisher.publish(a)
+
+    @property
+    def _standing_by(self) -> bool:
+        """A standby, or a GCS fenced off all its networks: it says nothing of vessels."""
+        return self.watch is not None and self.watch.listening
+
+    # ----------------------------------------------------------------- commands
+    async def command_async(self, request: dict) -> dict:
+        """:meth:`command`, with the files it names read first off the loop (:mod:`gcs.operator.files`)."""
+        return await self.commands.run_async(request)
+
+    def command(self, request: dict, files: Any = None) -> dict:
+        """Run an operator command on the loop's thread; its result (raises CommandError)."""
+        return self.commands.run(request, files)
+
+    def service_status(self) -> dict:
+        """The service's own counters (published, faults, tlog, store, MAVLink out, bus)."""
+        return self.report.service_status()
+
+    def output_status(self) -> dict:
+        """The health of what it writes: ``{"tlog": ..., "store": ...}`` (None: not used)."""
+        return self.report.output_status()
+
+    def summary(self) -> dict:
+        return self.report.summary()
+
+    # --------------------------------------------------------------------- loop
+    async def run(self, stop: asyncio.Event) -> ServiceStats:
+        self.fuse.bind(asyncio.get_running_loop())
+        await self._open()
+        for signed in (False, True):
+            price_batches(self.core.config.rate_hz, self.core.config.cycle_s, signed=signed)
+        # What exists now (modules, dialect tables, zenoh, the kernel) lives as long as the
+        # service: out of the collector's sight, a full collection no longer walks it (it
+        # took ~100 ms with a thousand vessels, a pause every sample then waited for).
+        gc.collect()
+        gc.freeze()
+        self.narrator.started(self.clock())
+        self.ready.set()
+        try:
+            while not stop.is_set():
+                now, quiet = self.clock(), self._standing_by
+                # One bad input or one bug never stops the loop: each step is survived and counted.
+                # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
+                for where, step in (
+                    ("tick", lambda: self._execute(self.core.tick(now))),
+                    ("mavlink_out", lambda: quiet or self.mavlink_out.tick(now)),
+                    ("persist", lambda: self.persistence.tick(now)),
+                    ("survey", lambda: quiet or self.survey.tick(now)),
+                    ("words", lambda: self.narrator.say(now)),
+                    ("mesh", lambda: None if self.watch is None else self.watch.step(now)),
+                ):
+                    try:
+                        step()
+                    except Exception as exc:
+                        self.stats.fault(where, exc)
+                try:
+                    await asyncio.wait_for(stop.wait(), TICK_S)
+                except TimeoutError:
+                    pass
+        finally:
+            self.close()
+        return self.stats
+
+    def close(self) -> None:
+        if self.mesh is not None:
+            self.mesh.close()
+        self.standard.close()
+        self.persistence.close(self.clock(), before=self.survey.persist)
+        self.radio.close()
+        self.mavlink_out.close()
+        self.states.close()
+
+
+__all__ = ["CommandFailed", "GcsService", "ServiceStats", "core_config", "log", "words"]
