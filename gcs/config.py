@@ -3,9 +3,9 @@
 Example ``gcs.toml``::
 
     fleet = "limfjord"
-    tlog = "gcs.records.tlog"                      # every received frame, before processing
+    tlog = "gcs.tlog"                      # every received frame, before processing
     # [tlog]                               # or as a table, rotated (README: "Disk."):
-    # path = "gcs.records.tlog"                    # files gcs-<UTC start>.tlog beside gcs.records.tlog.index
+    # path = "gcs.tlog"                    # files gcs-<UTC start>.tlog beside gcs.tlog.index
     # rotate_mb = 100                      # a new file before one passes 100 MB
     # rotate_s = 3600                      # and an hour after a file's start (0: no limit)
     state_db = "gcs.db"                    # missions and uplink progress survive a restart
@@ -31,7 +31,7 @@ Example ``gcs.toml``::
     connect = []                           # an existing zenohd mesh
     users_file = "zenoh-users.txt"         # user:password lines: every session must log in,
     operators = ["operator"]               # and only these accounts may send commands
-    gcs_users = ["oceano-gcs"]             # accounts with the GCS's role (put vessel/**, queryables)
+    gcs_users = ["oceano-gcs"]             # accounts in the GCS's role (put vessel/**, queryables)
     user = "oceano-gcs"                    # this GCS's own login, when it joins a mesh
     password_file = "gcs.password"
     # listen = ["tls/0.0.0.0:7447"]        # the ship's network encrypted (README: "TLS"):
@@ -43,7 +43,7 @@ Example ``gcs.toml``::
     # login_burst = 5                      # after this many at once (0/s: no limit; loopback: none)
 
     [mavlink_out]
-    url = "udpout:127.0.0.1:14551"         # the vehicle proxy: where QGroundControl / MAVProxy listen
+    url = "udpout:127.0.0.1:14551"         # the vehicle proxy: where QGroundControl/MAVProxy listen
     network = 0                            # whose vessels it shows (one endpoint per network)
     read_only_unsigned = false             # with signing_key: unsigned clients may still read
 
@@ -171,7 +171,8 @@ class LinkConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class MissionConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    """A mission file assigned to a vessel when it appears (``vessel``, or ``sysid`` on network 0)."""
+    """A mission file assigned to a vessel when it appears (``vessel``, or ``sysid`` on network
+    0)."""
 
     vid: int = msgspec.field(name="vessel")
     file: str
@@ -218,20 +219,23 @@ class MeshConfig(_Table):
 
 
 class MavlinkOutConfig(_Table):
-    """The MAVLink vehicle proxy's endpoint (gcs.proxy): the vessels of one network, by system id."""
+    """The MAVLink vehicle proxy's endpoint (gcs.proxy): the vessels of one network, by system
+    id."""
 
     url: str
     network: Annotated[int, Meta(ge=0, le=MAX_NETWORK)] = 0
-    #: The operators' key file (oceano keys create): clients sign with it, the proxy signs its output
-    #: with it. Never the fleet key or a boat's (a ConfigError); required when the GCS signs its links.
+    #: The operators' key file (oceano keys create): clients sign with it, the proxy signs its
+    #: output with it. Never the fleet key or a boat's (a ConfigError); required when the GCS signs
+    #: its links.
     signing_key: str | None = None
     #: With a signing key: unsigned clients still get telemetry and read-only answers.
     read_only_unsigned: bool = False
 
 
 class TlogConfig(_Table):
-    """The tlog as a table (``[tlog]``): its path and its rotation (:class:`gcs.records.tlog.TlogWriter`).
-    With rotation ``path`` is the base name: files ``<stem>-<UTC start>.tlog`` and ``<path>.index``."""
+    """The tlog as a table (``[tlog]``): its path and its rotation
+    (:class:`gcs.records.tlog.TlogWriter`). With rotation ``path`` is the base name: files
+    ``<stem>-<UTC start>.tlog`` and ``<path>.index``."""
 
     path: str
     rotate_mb: Annotated[float, Meta(ge=0, le=1 << 20)] = (
@@ -306,10 +310,11 @@ class SurveyConfig(_Table):
 
 
 class PathsConfig(_Table):
-    """Where the files operators name may be (``[paths]``, :mod:`gcs.operator.files`): ``missions`` lists the
-    folders (relative to this file) that ``assign mission=`` and ``survey area= lines=`` may point
-    into; without it, the folders of the GCS's own mission and survey files. Bundled names
-    (``limfjord``) always work. ``max_file_bytes`` caps one file; ``read_timeout_s`` one command's reads."""
+    """Where the files operators name may be (``[paths]``, :mod:`gcs.operator.files`):
+    ``missions`` lists the folders (relative to this file) that ``assign mission=`` and
+    ``survey area= lines=`` may point into; without it, the folders of the GCS's own mission and
+    survey files. Bundled names (``limfjord``) always work. ``max_file_bytes`` caps one file;
+    ``read_timeout_s`` one command's reads."""
 
     missions: tuple[str, ...] | None = None
     max_file_bytes: Annotated[int, Meta(ge=1024, le=1 << 30)] = 4 * 1024 * 1024
@@ -327,7 +332,8 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
         default=(LinkConfig("udpin:0.0.0.0:14550"),), name="link"
     )
     zenoh: ZenohConfig = ZenohConfig()
-    #: The vehicle proxy's endpoints: a URL, one table, or several (``[[mavlink_out]]``, e.g. one per network).
+    #: The vehicle proxy's endpoints: a URL, one table, or several (``[[mavlink_out]]``, e.g. one
+    #: per network).
     mavlink_out: str | MavlinkOutConfig | tuple[MavlinkOutConfig, ...] | None = None
     tlog: str | TlogConfig | None = None  # a path, or a table with rotation
     states_out: str | None = None  # JSON lines of every published state (for replay checks)
@@ -369,7 +375,8 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
         return TlogConfig(path=self.tlog) if isinstance(self.tlog, str) else self.tlog
 
     def core(self, geofence: Any = None) -> CoreConfig:
-        """The core's part of the tree (``geofence``: the loaded polygon, see :func:`load_geofence`)."""
+        """The core's part of the tree (``geofence``: the loaded polygon, see
+        :func:`load_geofence`)."""
         from dataclasses import replace
 
         r, p, a, lim = self.radio, self.planner, self.admission, self.limits
@@ -398,7 +405,8 @@ replace = msgspec.structs.replace  # the tree's own replace (flags on top of the
 
 
 def read_toml(path: str | Path) -> dict:
-    """The parsed document of a ``gcs.toml``; raises :class:`ConfigError` naming the file and line."""
+    """The parsed document of a ``gcs.toml``; raises :class:`ConfigError` naming the file and
+    line."""
     p = Path(path)
     try:
         return tomllib.loads(p.read_text())
@@ -429,7 +437,8 @@ def _where(path: tuple[str | int, ...]) -> str:
 
 
 def _members(t: Any) -> tuple[Any, ...]:
-    """The types a field accepts: the members of a union, else the type itself (Annotated unwrapped)."""
+    """The types a field accepts: the members of a union, else the type itself (Annotated
+    unwrapped)."""
     if typing.get_origin(t) is Annotated:
         t = typing.get_args(t)[0]
     if typing.get_origin(t) in (typing.Union, types.UnionType):
@@ -638,7 +647,8 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             path = _resolve(base, sv.area)
             if not path.exists():
                 raise ConfigError(
-                    f"{w}: survey.area = {sv.area!r}: no such file ({path}), and not a bundled area",
+                    f"{w}: survey.area = {sv.area!r}: no such file ({path}), "
+                    "and not a bundled area",
                     "survey.area",
                 )
             sv = replace(sv, area=str(path))

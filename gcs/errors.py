@@ -10,7 +10,7 @@ Each class is also the built-in it resembles, so a caller may catch either::
     ├── LinkPlanError(ValueError)        the fleet's telemetry does not fit the channel
     ├── UplinkError(RuntimeError)        an uplink gave up after its retries
     ├── CommandError(ValueError)         an operator command refused before anything changed
-    │   └── OperatorFileError            a file an operator named, refused (folders, kind, size, time)
+    │   └── OperatorFileError            a file operators named, refused (folders, kind, size, time)
     ├── CommandFailed(RuntimeError)      a command that broke inside the GCS (a bug): counted
     ├── TlogError(ValueError)            a malformed tlog file
     ├── TlogOpenError(OSError)           a tlog that cannot be opened at start-up
@@ -97,15 +97,17 @@ class TlogError(GcsError, ValueError):
 
 
 class TlogOpenError(GcsError, OSError):
-    """The tlog cannot be opened for appending (a directory, no permission, no such device); names the path.
+    """The tlog cannot be opened for appending (a directory, no permission, no such device); names
+    the path.
 
-    Raised at start-up only: once the service runs, a failing tlog is counted and retried, never raised.
+    Raised at start-up only: once the service runs, a failing tlog is counted and retried, never
+    raised.
     """
 
 
 class StoreError(GcsError, RuntimeError):
-    """The state database cannot be opened, is not ours, or holds a row that is not valid; names the file,
-    and the table and row when one is at fault."""
+    """The state database cannot be opened, is not ours, or holds a row that is not valid; names
+    the file, and the table and row when one is at fault."""
 
 
 class StandardError(GcsError, RuntimeError):
@@ -125,7 +127,8 @@ class SurveyError(GcsError, ValueError):
 
 
 class AdoptError(GcsError, ValueError):
-    """A path payload from the bus that a standby GCS cannot take as a vessel's mission (``gcs.mesh.adopt``)."""
+    """A path payload from the bus that a standby GCS cannot take as a vessel's mission
+    (``gcs.mesh.adopt``)."""
 
 
 class BusError(GcsError):
@@ -161,7 +164,8 @@ class CommandPayloadError(BusError, ValueError):
 
 
 class CommandRefused(CommandPayloadError):
-    """An operator command over a bound (``MAX_COMMAND_BYTES``, ``MAX_COMMAND_DEPTH``), refused unparsed."""
+    """An operator command over a bound (``MAX_COMMAND_BYTES``, ``MAX_COMMAND_DEPTH``), refused
+    unparsed."""
 
 
 class CommandReplyError(BusError, ValueError):
@@ -169,7 +173,8 @@ class CommandReplyError(BusError, ValueError):
 
 
 class NetworkClaimed(BusError, RuntimeError):
-    """A network this GCS would serve is already owned by another GCS on the bus (``gcs.mesh.presence``)."""
+    """A network this GCS would serve is already owned by another GCS on the bus
+    (``gcs.mesh.presence``)."""
 
 
 class NotOwner(BusError, ValueError):

@@ -15,7 +15,8 @@ from pathlib import Path
 
 @dataclass(frozen=True)
 class KeySet:
-    """The keys of one GCS: fleet and per-vessel, each with the previous key of a rotation (or None)."""
+    """The keys of one GCS: fleet and per-vessel, each with the previous key of a rotation (or
+    None)."""
 
     fleet: bytes | None = None
     previous_fleet: bytes | None = None

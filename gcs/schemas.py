@@ -2,9 +2,9 @@
 
 One module of facts, shared by the builders (:mod:`gcs.core.payloads`, :mod:`gcs.survey.record`,
 the service's ``states_out`` records), the bus's encoder (:mod:`gcs.bus.payloads`) and every
-reader (:mod:`gcs.operator.console`, :mod:`gcs.operator.web`, :mod:`gcs.demo`). It imports nothing, so a reader
-pays neither for the core nor for Zenoh, and the core needs nothing of the bus to name what it
-builds.
+reader (:mod:`gcs.operator.console`, :mod:`gcs.operator.web`, :mod:`gcs.demo`). It imports
+nothing, so a reader pays neither for the core nor for Zenoh, and the core needs nothing of the
+bus to name what it builds.
 
 Payload contract (the GCS core builds them; all fields optional except ``schema``; the
 console reads the ones named here and shows ``-`` for what is missing). Every payload names

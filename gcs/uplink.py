@@ -198,7 +198,8 @@ class PathUplink(MissionBook):
 
     @classmethod
     def from_record(cls, sysid: int, record: StoredPath, settings: MissionSettings) -> PathUplink:
-        """Resume a stored path: the vessel holds ``held_first..held_end`` and is at ``current_index``."""
+        """Resume a stored path: the vessel holds ``held_first..held_end`` and is at
+        ``current_index``."""
         up = cls(
             sysid,
             record.path_id,

@@ -41,17 +41,20 @@ def split(vid: int) -> tuple[int, int]:
 
 
 def network_of(vid: int) -> int:
-    """The network of vessel id ``vid`` (an id already checked: no check here, for the hot paths)."""
+    """The network of vessel id ``vid`` (an id already checked: no check here, for the hot
+    paths)."""
     return vid // STRIDE
 
 
 def sysid_of(vid: int) -> int:
-    """The system id of vessel id ``vid`` on its own network (an id already checked: no check here)."""
+    """The system id of vessel id ``vid`` on its own network (an id already checked: no check
+    here)."""
     return vid % STRIDE
 
 
 def check(vid: object) -> int:
-    """Return ``vid`` if it is a vessel id (``network * 1000 + sysid``, sysid 1..254), else raise."""
+    """Return ``vid`` if it is a vessel id (``network * 1000 + sysid``, sysid 1..254), else
+    raise."""
     if (
         isinstance(vid, bool)
         or not isinstance(vid, int)

@@ -53,9 +53,9 @@ MAX_PHASE_ESTIMATES = 256
 
 def boats_phase(starts_s: Sequence[float], cycle_s: float, spread: float = PHASE_SPREAD) -> float:
     """The cycle start most of ``starts_s`` agree on: the earliest of the largest group of them
-    within ``spread`` of a cycle after it (each estimate is late, never early, by its delays; one far
-    off is a boat that gave its slot up and sends freely). Compared modulo ``cycle_s``; returns
-    one of ``starts_s``."""
+    within ``spread`` of a cycle after it (each estimate is late, never early, by its delays; one
+    far off is a boat that gave its slot up and sends freely). Compared modulo ``cycle_s``;
+    returns one of ``starts_s``."""
     phases = np.mod(np.asarray(starts_s, float), cycle_s)
     ahead = np.mod(phases[None, :] - phases[:, None], cycle_s)  # [i, j]: how far j lies after i
     counts = (ahead <= spread * cycle_s).sum(axis=1)
@@ -102,7 +102,8 @@ class Channel:
         self.replan_due = now_s
 
     def replan_time(self, now_s: float | None) -> float | None:
-        """When a requested replan may run now (``now_s`` None: at the time it was asked), else None."""
+        """When a requested replan may run now (``now_s`` None: at the time it was asked), else
+        None."""
         if self.replan_due is None:
             return None
         t = self.replan_due if now_s is None else max(now_s, self.replan_due)

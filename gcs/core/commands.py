@@ -62,7 +62,10 @@ class Arg:
             return f"[id, ...]: 1 to {MAX_SURVEY_VESSELS} distinct vessel ids"
         if self.kind == "choice":
             return f"one of {', '.join(SURVEY_ACTIONS)}"
-        return f"[[x_m, y_m], ...]: 1 to {MAX_WAYPOINTS} points, each in [{-MAX_OFFSET_M:g}, {MAX_OFFSET_M:g}] m"
+        return (
+            f"[[x_m, y_m], ...]: 1 to {MAX_WAYPOINTS} points, "
+            f"each in [{-MAX_OFFSET_M:g}, {MAX_OFFSET_M:g}] m"
+        )
 
 
 @dataclass(frozen=True)

@@ -63,8 +63,11 @@ from .transmit import GcsTransmitter, JoinSettings
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
-#: A vessel heard for the first time is not declared lost for this many cycles while it waits for its slot.
+#: A vessel heard for the first time is not declared lost for this many cycles while it waits for
+#: its slot.
 JOIN_GRACE_CYCLES = 10
+#: The configuration of a core built without one (frozen: one instance serves every such core).
+_DEFAULT_CONFIG = CoreConfig()
 
 
 class GcsCore:
@@ -72,7 +75,7 @@ class GcsCore:
 
     def __init__(
         self,
-        config: CoreConfig = CoreConfig(),
+        config: CoreConfig = _DEFAULT_CONFIG,
         fusion: Fusion | None = None,
         signing_key: bytes | None = None,
         vessel_keys: Mapping[int, bytes] | None = None,
@@ -93,7 +96,8 @@ class GcsCore:
         self._link_network: dict[str, int] = {}
         # One radio channel per network, each with its own time-division plan and cycle.
         self.channels: dict[int, Channel] = {}
-        #: The channel plans (gcs.core.replan): told only the tables it plans from and what a plan changes.
+        #: The channel plans (gcs.core.replan): told only the tables it plans from and what a plan
+        #: changes.
         self.replanner = Replanner(
             PlanTables(
                 lambda: self.config,
@@ -146,9 +150,11 @@ class GcsCore:
             "reserved_sysid": 0,
         }
         self.transmitter = GcsTransmitter(self.registry, self.keys, config.timing, self.stats)
-        #: Reads the files commands name: trusted until a shell serving operators binds it (gcs.service.shell).
+        #: Reads the files commands name: trusted until a shell serving operators binds it
+        #: (gcs.service.shell).
         self.files: FileAccess = TRUSTED
-        #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name -> handler(args, now_s).
+        #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name ->
+        #: handler(args, now_s).
         self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
 
     # -------------------------------------------------------------------- links
@@ -218,7 +224,8 @@ class GcsCore:
 
     # ------------------------------------------------------------------ receive
     def receive(self, link: str, addr: object, data: bytes, now_s: float) -> list[Action]:
-        """Bytes from a link (one datagram, or a serial read): :meth:`parse`, :meth:`handle`, :meth:`flush`."""
+        """Bytes from a link (one datagram, or a serial read): :meth:`parse`, :meth:`handle`,
+        :meth:`flush`."""
         return self.handle(link, addr, self.parse(link, data, addr, now_s), now_s) + self.flush()
 
     def parse(
@@ -312,8 +319,9 @@ class GcsCore:
     def _boot_clock(
         self, v: Vessel, samples: Sequence[dm.VesselSample], actions: list
     ) -> list[dm.VesselSample]:
-        """``samples`` on ``v``'s boot clock unwrapped past 2**32 ms (:func:`dialect.wrap.unwrap_boot_ms`):
-        over the wrap (49.7 days) the estimate goes on; a clock that went back (a reboot) restarts it."""
+        """``samples`` on ``v``'s boot clock unwrapped past 2**32 ms
+        (:func:`dialect.wrap.unwrap_boot_ms`): over the wrap (49.7 days) the estimate goes on; a
+        clock that went back (a reboot) restarts it."""
         times, v.last_boot_ms, rebooted = unwrap_boot_ms(
             [s.time_boot_ms for s in samples], v.last_boot_ms
         )
@@ -346,7 +354,8 @@ class GcsCore:
         if not f.authenticated:
             v = self.vessels.get(vid)
             if v is not None and v.authenticated:
-                # it signs: an unsigned frame in its name (on a link that accepts unsigned ones) is forged
+                # it signs: an unsigned frame in its name (on a link that accepts unsigned ones) is
+                # forged
                 self.refused["downgrade"] += 1
                 return None
         return vid
@@ -441,15 +450,18 @@ class GcsCore:
                     v.origin_held = True
                     v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_ORIGIN]
             elif msgid == mav.MAVLINK_MSG_ID_COMMAND_ACK:
-                if v.commands is not None and v.commands.on_ack(msg.command, msg.result):
-                    if msg.result != mav.MAV_RESULT_ACCEPTED:
-                        actions.append(
-                            Notice(
-                                "warning",
-                                f"{v.name} refused command {msg.command}: result {msg.result}",
-                                vid,
-                            )
+                if (
+                    v.commands is not None
+                    and v.commands.on_ack(msg.command, msg.result)
+                    and msg.result != mav.MAV_RESULT_ACCEPTED
+                ):
+                    actions.append(
+                        Notice(
+                            "warning",
+                            f"{v.name} refused command {msg.command}: result {msg.result}",
+                            vid,
                         )
+                    )
             elif msgid == mav.MAVLINK_MSG_ID_MISSION_ITEM_REACHED:
                 v.reached = max(v.reached, msg.seq)
         except DialectError as exc:
@@ -499,8 +511,9 @@ class GcsCore:
             if not v.origin_held:  # (a restored vessel that acknowledged ours holds it)
                 self.transmitter.queue_origin(v, self.config.origin)
             out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
-            # Joining: silent until its slot comes, not declared lost meanwhile; restored in its slot
-            # (it holds it, and beats if it dropped it), it speaks every cycle: a silence is one.
+            # Joining: silent until its slot comes, not declared lost meanwhile; restored in its
+            # slot (it holds it, and beats if it dropped it), it speaks every cycle: a silence is
+            # one.
             held = ch.plan is not None and v.plan_id_acked == ch.plan.plan_id
             self.registry.hold(
                 ev.vid,
@@ -733,7 +746,8 @@ class GcsCore:
         return pid
 
     def path_id_floor(self, floor: int) -> None:
-        """Path ids below ``floor`` may be held by a boat (a previous run's): never hand them out."""
+        """Path ids below ``floor`` may be held by a boat (a previous run's): never hand them
+        out."""
         self._next_path_id = max(self._next_path_id, int(floor))
 
     def vessel(self, vid: object) -> Vessel:
@@ -773,7 +787,8 @@ class GcsCore:
 
         The request is validated first (:func:`gcs.core.commands.validate`), and every verb plans
         what it changes before it changes anything: a refused command leaves the configuration,
-        the plans and the missions as they were. ``files``: this command's reader (:mod:`gcs.operator.files`).
+        the plans and the missions as they were. ``files``: this command's reader
+        (:mod:`gcs.operator.files`).
         """
         self.stats["commands"] += 1
         previous, self.files = self.files, files or self.files
@@ -831,7 +846,8 @@ class GcsCore:
 
     def restore(self, records: Iterable, channels: Iterable = ()) -> list[Action]:
         """Take back what a previous run stored: missions resume where the vessels had got to, each
-        network's plan (:mod:`gcs.core.durability`) at the phase its boats keep (heard from the first tick)."""
+        network's plan (:mod:`gcs.core.durability`) at the phase its boats keep (heard from the
+        first tick)."""
         actions: list[Action] = []
         for r in records:
             v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
@@ -845,7 +861,8 @@ class GcsCore:
         return actions
 
     def take_dirty_channels(self) -> list:
-        """Durable records of the networks whose plan or its acknowledgements changed since the last call."""
+        """Durable records of the networks whose plan or its acknowledgements changed since the
+        last call."""
         dirty, self.dirty_channels = self.dirty_channels, set()
         return durability.channel_records(self, sorted(dirty))
 
@@ -877,7 +894,8 @@ class GcsCore:
         self.dirty.update(vids)
 
     def mark_estimates_dirty(self) -> None:
-        """Every vessel with an estimate is to be stored again (the service does so about once a second)."""
+        """Every vessel with an estimate is to be stored again (the service does so about once a
+        second)."""
         self.dirty.update(s for s, v in self.vessels.items() if v.fused is not None)
 
     def take_dirty(self) -> set[int]:

@@ -25,7 +25,8 @@ from .model import Vessel
 
 
 class SampleAges:
-    """How old a vessel's samples are when they reach the fusion (s), in a fixed ring of the last ``keep``.
+    """How old a vessel's samples are when they reach the fusion (s), in a fixed ring of the last
+    ``keep``.
 
     The vessel's clock is its own (time since it booted), so an age is measured against the
     freshest sample seen: ``lag = arrival - sample time`` holds the clock offset, and
@@ -82,7 +83,8 @@ def plan_summary(plan) -> dict:
 
 
 def same_slot(acked: object, new: dm.LinkPlan) -> bool:
-    """Whether a vessel that acknowledged plan message ``acked`` keeps to ``new`` already (all but the id)."""
+    """Whether a vessel that acknowledged plan message ``acked`` keeps to ``new`` already (all but
+    the id)."""
     return isinstance(acked, dm.LinkPlan) and replace(acked, plan_id=new.plan_id) == new
 
 

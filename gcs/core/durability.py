@@ -55,7 +55,8 @@ def snapshot(
 
 
 def restore(v: Vessel, r: VesselRecord, config: CoreConfig) -> list[Action]:
-    """Take back into ``v`` what record ``r`` kept: its mission resumes where the vessel had got to."""
+    """Take back into ``v`` what record ``r`` kept: its mission resumes where the vessel had got
+    to."""
     actions: list[Action] = []
     v.next_path_id = r.next_path_id
     if v.commands is None:

@@ -108,7 +108,8 @@ def to_estimator(samples: Sequence[VesselSample]) -> tuple[np.ndarray, np.ndarra
 
 
 class Fusion:
-    """Fleet filters keyed by vessel id (:mod:`gcs.vessel_id`): one for oceano boats, one for stock boats.
+    """Fleet filters keyed by vessel id (:mod:`gcs.vessel_id`): one for oceano boats, one for stock
+    boats.
 
     Parameters
     ----------
@@ -116,8 +117,9 @@ class Fusion:
         Tuning for oceano boats (their samples are raw sensor readings); default
         :func:`boat_envelope_config`.
     max_gap_s : float
-        A silence longer than this (s) restarts a vessel's estimate (10 s: a boat that joined late, 25 s
-        after its first samples, was predicted 42 m off and took 10 gated samples to restart).
+        A silence longer than this (s) restarts a vessel's estimate (10 s: a boat that joined
+        late, 25 s after its first samples, was predicted 42 m off and took 10 gated samples to
+        restart).
     max_gated_in_a_row : int
         So many samples in a row with position or heading gated restart an oceano boat's
         estimate too (a stock boat's restarts at its first gated report, see ``_fuse_round``).
@@ -151,8 +153,8 @@ class Fusion:
         self.samples_late = 0
 
     def set_kind(self, vid: int, kind: str) -> None:
-        """Say what a vessel's samples are: ``"oceano"`` (raw sensors) or ``"standard"`` (an autopilot's
-        estimate). A change of kind restarts its estimate in the other filter."""
+        """Say what a vessel's samples are: ``"oceano"`` (raw sensors) or ``"standard"`` (an
+        autopilot's estimate). A change of kind restarts its estimate in the other filter."""
         standard = kind == "standard"
         if standard == (vid in self._standard):
             return
@@ -171,7 +173,8 @@ class Fusion:
         return self._slot[vid]
 
     def reset(self, vid: int) -> None:
-        """Forget a vessel's estimate (it rebooted: its clock went back); its filter slot is free for another."""
+        """Forget a vessel's estimate (it rebooted: its clock went back); its filter slot is free
+        for another."""
         self._gated.pop(vid, None)
         if vid in self._slot:
             self._filter(vid).remove(self._slot.pop(vid))

@@ -4,14 +4,14 @@ Boats switched on together must not talk over the planned slots, nor over each o
 Each cycle the GCS announces, right after its beacon, a window of minislots (an OCEANO_JOIN_WINDOW)
 in which a vessel without a slot sends its HEARTBEAT in one minislot chosen at random, after a
 random number of windows that doubles with every unanswered try (binary exponential backoff, as
-802.11 and slotted ALOHA do). The window is the one the plan keeps after the vessel slots while there
-is room (:func:`gcs.core.linkplan.plan_channel`: a fleet that is still joining has most of the cycle),
-else two minislots taken from the end of the GCS's uplink slot every ``every_cycles``
-cycles (the others carry the link plans). The same message lists the vessels heard and given a slot whose
-OCEANO_LINK_PLAN is still on its way: they stop asking, and those whose slot was released (not
-heard for long), which drop it. It goes every cycle while the plan keeps
-a window or anyone joins, else every ``every_cycles`` cycles, so that a boat switched on later
-still finds one.
+802.11 and slotted ALOHA do). The window is the one the plan keeps after the vessel slots while
+there is room (:func:`gcs.core.linkplan.plan_channel`: a fleet that is still joining has most of
+the cycle), else two minislots taken from the end of the GCS's uplink slot every
+``every_cycles`` cycles (the others carry the link plans). The same message lists the vessels
+heard and given a slot whose OCEANO_LINK_PLAN is still on its way: they stop asking, and those
+whose slot was released (not heard for long), which drop it. It goes every cycle while the plan
+keeps a window or anyone joins, else every ``every_cycles`` cycles, so that a boat switched on
+later still finds one.
 """
 
 from __future__ import annotations

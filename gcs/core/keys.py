@@ -115,11 +115,13 @@ class FleetKeys:
         return False
 
     def on_previous_key(self, vids: Iterable[int]) -> list[int]:
-        """Of ``vids``, those whose uplink still goes with a previous key (no new-key frame heard yet)."""
+        """Of ``vids``, those whose uplink still goes with a previous key (no new-key frame heard
+        yet)."""
         return [v for v in vids if self.key_for(v) not in (None, self.vessels.get(v, self.fleet))]
 
     def key_map(self, network: int) -> dict[int | None, tuple[bytes, ...]]:
-        """``{sysid: keys}`` that may sign ``network``'s telemetry (``None``: boats without a key)."""
+        """``{sysid: keys}`` that may sign ``network``'s telemetry (``None``: boats without a
+        key)."""
         fleet = tuple(k for k in (self.fleet, self.previous_fleet) if k is not None)
         keys: dict[int | None, tuple[bytes, ...]] = {None: fleet}
         for vid, key in self.vessels.items():

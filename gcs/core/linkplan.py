@@ -8,10 +8,10 @@ telemetry is one ``OCEANO_TELEMETRY`` frame per batch: the samples at the steps 
 gives (tied to the sensors' noise, :func:`dialect.telemetry_codec.steps_for_sigma`) with the
 vessel's status and path progress folded in, so no HEARTBEAT or PATH_ACK is planned for.
 ``encoding="batch"`` plans the previous encoding (OCEANO_SAMPLE_BATCH, a HEARTBEAT a second
-and a PATH_ACK a cycle), kept to compare. Standard vessels (stock autopilots) cannot keep to a slot, so their
-expected traffic is reserved as contention airtime. When the requested rate does not fit, the
-plan lengthens batches, then lowers the rate, and says so; when nothing fits it raises
-:class:`LinkPlanError` naming what was asked and what the channel holds.
+and a PATH_ACK a cycle), kept to compare. Standard vessels (stock autopilots) cannot keep to a
+slot, so their expected traffic is reserved as contention airtime. When the requested rate does
+not fit, the plan lengthens batches, then lowers the rate, and says so; when nothing fits it
+raises :class:`LinkPlanError` naming what was asked and what the channel holds.
 
 Frame sizes come from the dialect's real encoder (a realistic batch, packed once per batch
 length), with a margin, not from constants typed in.
@@ -41,7 +41,8 @@ DEFAULT_GUARD_S = 0.005
 #: The simulated sensors' 1-sigma noise (m, m/s, m/s^2, rad, rad/s), in sample order.
 DEFAULT_SIGMAS = (0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005)
 DEFAULT_STEPS = tc.steps_for_sigma(DEFAULT_SIGMAS)
-#: A join request's minislot (s): a HEARTBEAT's 22 ms and a guard; and how many a window has at most.
+#: A join request's minislot (s): a HEARTBEAT's 22 ms and a guard; and how many a window has at
+#: most.
 DEFAULT_JOIN_MINISLOT_S = 0.03
 MAX_JOIN_MINISLOTS = 24
 JOIN_SHARE = 0.6  # of the airtime free after the slots, for the join window
@@ -102,8 +103,9 @@ class ChannelPlan:
         )
 
     def message_for_many(self, sysids: Sequence[int], std_interval_s: float = 0.0) -> LinkPlan:
-        """One OCEANO_LINK_PLAN (``target_system`` 0) for the vessels ``sysids``, which lie within 32
-        consecutive slots of the plan: what a fleet that joins gets in one frame instead of one each."""
+        """One OCEANO_LINK_PLAN (``target_system`` 0) for the vessels ``sysids``, which lie within
+        32 consecutive slots of the plan: what a fleet that joins gets in one frame instead of one
+        each."""
         index = {s.sysid: k for k, s in enumerate(self.slots)}
         ks = sorted(index[s] for s in sysids if s in index)
         if not ks or ks[-1] - ks[0] >= 32:
@@ -131,7 +133,8 @@ class ChannelPlan:
 
     @property
     def uplink_bytes_per_cycle(self) -> int:
-        """Bytes the GCS may send in its slot after the beacon (a guard before the first vessel's)."""
+        """Bytes the GCS may send in its slot after the beacon (a guard before the first
+        vessel's)."""
         return max(0, int((self.gcs_slot_s - self.guard_s) * self.bytes_per_s) - HEARTBEAT_BYTES)
 
 
@@ -251,8 +254,9 @@ def plan_channel(
         if chosen is None:
             if rate <= min_rate_hz:
                 raise LinkPlanError(
-                    f"{len(oceano)} oceano vessels and {len(vessels) - len(oceano)} standard ones do not fit "
-                    f"{baud} baud with {uplink_reserve:.0%} uplink reserve (tried {'; '.join(tried)})"
+                    f"{len(oceano)} oceano vessels and {len(vessels) - len(oceano)} standard ones "
+                    f"do not fit {baud} baud with {uplink_reserve:.0%} uplink reserve "
+                    f"(tried {'; '.join(tried)})"
                 )
             rate = max(min_rate_hz, rate / 2)
     rate, cycle, batch, per, need = chosen

@@ -74,7 +74,8 @@ def path_record(mission: MissionUplink, payload: dict) -> PathRecord:
 
 
 def mission_type(kind: str) -> type[MissionUplink]:
-    """The mission uplink of a vessel of ``kind``: oceano windows, or standard missions for a stock boat."""
+    """The mission uplink of a vessel of ``kind``: oceano windows, or standard missions for a stock
+    boat."""
     return PathUplink if kind == "oceano" else StandardMission
 
 

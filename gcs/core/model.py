@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 from dialect.telemetry_codec import FULL_STEPS, steps_for_sigma
 from dialect.units import BAUD
-from planner import GeoOrigin, VehicleLimits
+from planner import GeoOrigin
+from planner.limits import VehicleLimits
 
 from ..errors import ConfigError
 from ..uplink import CommandUplink, UplinkTiming
@@ -47,7 +48,8 @@ class Alive:
 
 @dataclass(frozen=True)
 class Drive:
-    """An operation for a standard vessel's MAVSDK shell: ``arm``, ``disarm``, or ``mode`` (arg: Rover custom mode)."""
+    """An operation for a standard vessel's MAVSDK shell: ``arm``, ``disarm``, or ``mode`` (arg:
+    Rover custom mode)."""
 
     vid: int
     op: str
@@ -70,13 +72,17 @@ class Notice:
 
 Action = Send | Publish | Alive | Notice | Drive | Forget
 
+#: Defaults of :class:`CoreConfig` (frozen: one instance is shared by every configuration).
+_DEFAULT_ORIGIN = GeoOrigin(57.0525, 9.9270, 0.0)
+_DEFAULT_TIMING = UplinkTiming()
+
 
 @dataclass(frozen=True)
 class CoreConfig:
     """Tuning of the core; every time is seconds, every distance metres."""
 
     fleet: str = "default"
-    origin: GeoOrigin = GeoOrigin(57.0525, 9.9270, 0.0)
+    origin: GeoOrigin = _DEFAULT_ORIGIN
     lost_after_s: float = 3.0
     baud: int = BAUD
     rate_hz: float = 5.0
@@ -86,7 +92,7 @@ class CoreConfig:
     window_points: int = 20
     lookahead_points: int = 30
     limits: VehicleLimits = VehicleLimits()
-    timing: UplinkTiming = UplinkTiming()
+    timing: UplinkTiming = _DEFAULT_TIMING
     link_stats_period_s: float = 1.0
     release_slot_after_s: float = 30.0
     join_distance_m: float = 5.0
@@ -104,9 +110,10 @@ class CoreConfig:
     max_path_m: float = 50_000.0  # an operator's path, at most (m)
     max_points: int = 50_000  # sub-waypoints of one path, at most
     geofence: object = None  # shapely (Multi)Polygon in the local frame: paths must stay inside
-    #: The channel: the radio's turnaround between slots (s), the boats' sensor noise (1 sigma, sample
-    #: order: m, m/s, m/s^2, rad, rad/s) that sets the telemetry's steps (``step_fraction`` of it; 0:
-    #: full resolution), and the downlink encoding planned for ("telemetry", or "batch" as before).
+    #: The channel: the radio's turnaround between slots (s), the boats' sensor noise (1 sigma,
+    #: sample order: m, m/s, m/s^2, rad, rad/s) that sets the telemetry's steps (``step_fraction``
+    #: of it; 0: full resolution), and the downlink encoding planned for ("telemetry", or "batch"
+    #: as before).
     guard_s: float = DEFAULT_GUARD_S
     sensor_sigmas: tuple[float, ...] = DEFAULT_SIGMAS
     step_fraction: float = 0.25
@@ -115,7 +122,8 @@ class CoreConfig:
     #: often a window is offered while nobody is joining (every so many cycles).
     join_minislot_s: float = 0.03
     join_every_cycles: int = 3
-    #: Samples per vessel whose age the sample-age percentile is taken over (a fixed ring: 8 B each).
+    #: Samples per vessel whose age the sample-age percentile is taken over (a fixed ring: 8 B
+    #: each).
     sample_age_window: int = 1024
 
     def __post_init__(self) -> None:
@@ -125,7 +133,8 @@ class CoreConfig:
 
     @property
     def steps(self) -> tuple[int, ...]:
-        """Step multiples of the coarse telemetry (:func:`dialect.telemetry_codec.steps_for_sigma`)."""
+        """Step multiples of the coarse telemetry
+        (:func:`dialect.telemetry_codec.steps_for_sigma`)."""
         if not self.step_fraction:
             return FULL_STEPS
         return steps_for_sigma(self.sensor_sigmas, self.step_fraction)
@@ -202,5 +211,6 @@ class Vessel:
 
     @property
     def oceano(self) -> bool:
-        """It speaks the oceano dialect (a stock boat is driven through its MAVSDK shell instead)."""
+        """It speaks the oceano dialect (a stock boat is driven through its MAVSDK shell
+        instead)."""
         return self.kind == "oceano"

@@ -5,7 +5,8 @@ longer than the configured limits (the planner's work grows with the path's leng
 spacing); the planned path is refused outside the dialect's range, over the point limit or
 outside a geofence. :func:`join` starts a plan from where the vessel is, :func:`plan_from_pose`
 plans it leaving the way the vessel points, and :func:`wire_points` turns a planned path into
-the sub-waypoints the uplinks carry. Every refusal is a :class:`~gcs.core.commands.CommandError` naming the vessel and the field.
+the sub-waypoints the uplinks carry. Every refusal is a :class:`~gcs.core.commands.CommandError`
+naming the vessel and the field.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from planner.start import start_from_pose
 from .commands import MAX_OFFSET_M, CommandError
 from .model import CoreConfig, Vessel
 
-#: The dialect codes positions within ±20 971.51 m of the origin: a planned point outside is refused.
+#: The dialect codes positions within ±20 971.51 m of the origin: a planned point outside is
+#: refused.
 MAX_POSITION_M = 20_971.0
 #: A fused heading less certain than this (1 sigma, rad) is not planned from (no compass yet).
 START_HEADING_SIGMA_RAD = 0.2
@@ -42,8 +44,8 @@ def check_extent(vid: int, wps: np.ndarray, spacing_m: float, closed: bool, c: C
     if far > MAX_OFFSET_M:
         i = int(np.argmax(np.abs(wps).max(axis=1)))
         raise CommandError(
-            f"vessel {vid}: waypoint {i} at ({wps[i, 0]:.0f}, {wps[i, 1]:.0f}) m: the dialect codes "
-            f"positions within {MAX_OFFSET_M:g} m of the origin",
+            f"vessel {vid}: waypoint {i} at ({wps[i, 0]:.0f}, {wps[i, 1]:.0f}) m: "
+            f"the dialect codes positions within {MAX_OFFSET_M:g} m of the origin",
             "assign",
             "waypoints",
         )
@@ -77,8 +79,8 @@ def check_path(vid: int, path, c: CoreConfig, geofence=None) -> None:
     far = float(max(np.abs(path.x_m).max(initial=0.0), np.abs(path.y_m).max(initial=0.0)))
     if far > MAX_POSITION_M:
         raise CommandError(
-            f"vessel {vid}: the planned path reaches {far:.0f} m from the origin: the dialect codes "
-            f"at most {MAX_POSITION_M:g} m",
+            f"vessel {vid}: the planned path reaches {far:.0f} m from the origin: "
+            f"the dialect codes at most {MAX_POSITION_M:g} m",
             "assign",
             "waypoints",
         )
@@ -157,7 +159,10 @@ def plan_from_pose(
                     check(path)
                 return path, None
             except (PlannerError, CommandError) as exc:
-                note = f"the path leaves on the bearing to its first waypoint, not the vessel's heading ({exc})"
+                note = (
+                    "the path leaves on the bearing to its first waypoint, "
+                    f"not the vessel's heading ({exc})"
+                )
     path = plan_path(waypoints, limits, spacing_m=spacing_m, closed=closed)
     if check is not None:
         check(path)

@@ -86,7 +86,8 @@ class Payloads:
         return out
 
     def path(self, v: Vessel, path, path_id: int, points: int) -> dict:
-        """The ``oceano.path/1`` payload of a planned path (:class:`planner.Path`) of ``points`` sub-waypoints."""
+        """The ``oceano.path/1`` payload of a planned path (:class:`planner.Path`) of ``points``
+        sub-waypoints."""
         lat, lon = self.geodetic_arrays(path.x_m, path.y_m)
         return {
             "schema": SCHEMA_PATH,
@@ -185,7 +186,8 @@ class Payloads:
 
     @functools.cached_property
     def geo(self) -> np.ndarray:
-        """Constants of the linearised geodetic position of states (:func:`gcs.core.display.display_rows`).
+        """Constants of the linearised geodetic position of states
+        (:func:`gcs.core.display.display_rows`).
 
         The degrees per metre come from the same pymap3d conversion the paths use, so states
         and paths agree; with the two second-order terms (the tangent plane's east axis leaving

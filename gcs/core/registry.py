@@ -6,9 +6,9 @@ Keyed by vessel id (:mod:`gcs.vessel_id`: the MAVLink system id on network 0). A
 *gone*: the caller forgets it (its slot, its bus keys, its stored rows). A vessel a restarted GCS
 takes back from its state DB (:meth:`Registry.restore`) starts *not yet heard*: neither found nor
 lost, and not lost before a grace the caller gives; its first frame finds it. Two boats
-configured with one system id on one network are an operator error: the registry reports it when one id arrives from two addresses at once, or
-when its MAVLink sequence numbers keep running backwards (two senders interleaving behind one
-relay).
+configured with one system id on one network are an operator error: the registry reports it
+when one id arrives from two addresses at once, or when its MAVLink sequence numbers keep running
+backwards (two senders interleaving behind one relay).
 """
 
 from __future__ import annotations
@@ -112,7 +112,8 @@ class Registry:
         self.vessels.pop(vid, None)
 
     def hold(self, vid: int, until_s: float) -> None:
-        """Do not declare ``vid`` lost before ``until_s``: it is joining, and waits in silence for its slot."""
+        """Do not declare ``vid`` lost before ``until_s``: it is joining, and waits in silence for
+        its slot."""
         rec = self.vessels.get(vid)
         if rec is not None:
             rec.hold_until_s = until_s
@@ -180,8 +181,9 @@ class Registry:
                     events.append(
                         DuplicateSysid(
                             vid,
-                            f"{describe(vid)}: sequence numbers ran backwards {len(recent)} times in "
-                            f"{self.duplicate_window_s:g} s (two senders with one id?)",
+                            f"{describe(vid)}: sequence numbers ran backwards "
+                            f"{len(recent)} times in {self.duplicate_window_s:g} s "
+                            "(two senders with one id?)",
                         )
                     )
             else:

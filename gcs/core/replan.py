@@ -1,11 +1,12 @@
 """The core's channel plans: which vessels hold a slot on each network, and replanning them.
 
 :class:`Replanner` is a collaborator the :class:`~gcs.core.core.GcsCore` holds (``core.replanner``),
-given only what it reads and changes of the core's state (:class:`PlanTables`): the traffic each network carries (oceano vessels in slots, standard vessels'
-streams as contention airtime), the plan :func:`gcs.core.linkplan.plan_channel` makes of it at the
-configured rate, and the rule that replans a network at most every
-:data:`~gcs.core.channel.REPLAN_MIN_INTERVAL_S` when vessels come and go. A new plan is queued
-to every vessel whose slot moved; the lost timeout follows the longest cycle (:func:`lost_timeout_s`).
+given only what it reads and changes of the core's state (:class:`PlanTables`): the traffic each
+network carries (oceano vessels in slots, standard vessels' streams as contention airtime), the
+plan :func:`gcs.core.linkplan.plan_channel` makes of it at the configured rate, and the rule that
+replans a network at most every :data:`~gcs.core.channel.REPLAN_MIN_INTERVAL_S` when vessels
+come and go. A new plan is queued to every vessel whose slot moved; the lost timeout follows the
+longest cycle (:func:`lost_timeout_s`).
 """
 
 from __future__ import annotations
@@ -153,7 +154,8 @@ class Replanner:
         )
 
     def plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
-        """The plan of ``network`` for these vessels at the configured rate (raises LinkPlanError)."""
+        """The plan of ``network`` for these vessels at the configured rate (raises
+        LinkPlanError)."""
         c = self._t.config()
         ch = self._t.channel(network)
         return plan_channel(
@@ -190,7 +192,8 @@ class Replanner:
         )
 
     def replan(self, now_s: float, network: int) -> list[Action]:
-        """A new plan of ``network`` for the vessels that hold a slot now, queued to those whose slot moved."""
+        """A new plan of ``network`` for the vessels that hold a slot now, queued to those whose
+        slot moved."""
         active = self.traffic(now_s, network).get(network, [])
         ch = self._t.channel(network)
         plan_id = ch.next_plan_id(tuple((t.sysid, t.kind) for t in active))

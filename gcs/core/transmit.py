@@ -4,9 +4,10 @@ Every cycle of a network's plan (:mod:`gcs.core.linkplan`) the GCS sends its HEA
 boats time their slots from it), the join window when one is due (:mod:`gcs.core.join`), the
 link plans due to two or more vessels as one frame (a fleet that joins), and then, within the
 bytes its slot holds, one frame per vessel per pass, round robin: first the setup each vessel
-has not acknowledged (origin, link plan), then queued commands, then sub-waypoint windows. A vessel that does not yet keep to its slot
-gets only its setup, so the contended channel carries as little as possible. The slot is
-checked before a frame is encoded, so an unsent frame never takes a sequence number.
+has not acknowledged (origin, link plan), then queued commands, then sub-waypoint windows. A
+vessel that does not yet keep to its slot gets only its setup, so the contended channel carries
+as little as possible. The slot is checked before a frame is encoded, so an unsent frame never
+takes a sequence number.
 """
 
 from __future__ import annotations
@@ -78,7 +79,8 @@ class GcsTransmitter:
 
     @staticmethod
     def queue_plan(v: Vessel, plan: ChannelPlan | None) -> None:
-        """Send the vessel its slot of ``plan`` (replacing an older plan) until it acknowledges it."""
+        """Send the vessel its slot of ``plan`` (replacing an older plan) until it acknowledges
+        it."""
         if plan is None or plan.slot_of(v.sysid) is None:
             return
         v.setup = [i for i in v.setup if i.msgid != mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN]
@@ -90,8 +92,8 @@ class GcsTransmitter:
     def cycle(
         self, now_s: float, ch: Channel, vessels: list[Vessel], join: JoinSettings = JoinSettings()
     ) -> list[Action]:
-        """The beacon, the join window and the uplink of one cycle of ``ch``; ``vessels``: its oceano
-        vessels heard."""
+        """The beacon, the join window and the uplink of one cycle of ``ch``; ``vessels``: its
+        oceano vessels heard."""
         if ch.network in self.fenced:
             self.stats["cycles_fenced"] = self.stats.get("cycles_fenced", 0) + 1
             return []
@@ -175,7 +177,8 @@ class GcsTransmitter:
 
     @staticmethod
     def _window_bytes(w: dm.JoinWindow) -> int:
-        """An OCEANO_JOIN_WINDOW's frame, unsigned (MAVLink 2 trims the trailing zeros of its lists)."""
+        """An OCEANO_JOIN_WINDOW's frame, unsigned (MAVLink 2 trims the trailing zeros of its
+        lists)."""
         return JOIN_FRAME_BYTES + (MAX_JOINED + len(w.released) if w.released else len(w.joined))
 
     def _plan_for_many(
@@ -259,7 +262,8 @@ class GcsTransmitter:
                     SIGNATURE_BYTES if key is not None and encoder.signing_key is None else 0
                 )  # its own key
                 if item.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
-                    extra -= FOR_MANY_BYTES  # a vessel's own plan leaves them empty (and MAVLink 2 trims them)
+                    # a vessel's own plan leaves them empty (and MAVLink 2 trims them)
+                    extra -= FOR_MANY_BYTES
                 if encoder.max_frame_len(item.msgid) + extra > budget:
                     return None, []  # checked before encoding: an unsent frame must not take a seq
                 data = encoder.encode(item.message, key=key)

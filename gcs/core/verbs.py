@@ -58,7 +58,8 @@ def assign(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]
 
 
 def _cruise(core: GcsCore, args: dict):
-    """The vessel limits with ``speed_mps`` as the cruise speed (None: the configured ones), if within them."""
+    """The vessel limits with ``speed_mps`` as the cruise speed (None: the configured ones), if
+    within them."""
     if "speed_mps" not in args:
         return None
     lim, speed = core.config.limits, args["speed_mps"]
@@ -179,7 +180,8 @@ def _trial_plans(core: GcsCore, now_s: float) -> list[int]:
     return networks
 
 
-#: verb name -> handler; the verb table itself (arguments, ranges) is :data:`gcs.core.commands.VERBS`.
+#: verb name -> handler; the verb table itself (arguments, ranges) is
+#: :data:`gcs.core.commands.VERBS`.
 HANDLERS: dict[str, Handler] = {
     "status": status,
     "assign": assign,
