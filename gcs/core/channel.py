@@ -77,7 +77,8 @@ class Channel:
         self.members: set[int] = set()  # vessel ids in the registry
         self.plan: ChannelPlan | None = None
         self.plan_id = 0  # of the latest plan made (its slots may still be on the way)
-        self.plan_key: tuple | None = None  # (sysid, kind) of the traffic the plan was made for
+        #: (sysid, kind) of the traffic the plan was made for
+        self.plan_key: tuple[tuple[int, str], ...] | None = None
         self.next_cycle_s: float | None = None
         self.rr = 0  # round-robin start of the uplink
         self.replan_due: float | None = None  # time of the latest reason to replan
@@ -114,7 +115,7 @@ class Channel:
         self.replan_due = None
         self.last_replan_s = now_s
 
-    def next_plan_id(self, key: tuple) -> int:
+    def next_plan_id(self, key: tuple[tuple[int, str], ...]) -> int:
         """A plan is being made for traffic ``key``: its id."""
         self.plan_key = key
         self.plan_id = next_id(self.plan_id)
@@ -157,8 +158,9 @@ class Channel:
         ``slot.start_s`` after the end of the beacon it heard, so that beacon began the frames'
         and the beacon's airtime before that."""
         plan = self.plan
-        listening = self.listen_until_s is not None and plan is not None and plan_id == plan.plan_id
-        slot = plan.slot_of(sysid) if listening else None
+        if self.listen_until_s is None or plan is None or plan_id != plan.plan_id:
+            return
+        slot = plan.slot_of(sysid)
         if slot is None or len(self._phases) >= MAX_PHASE_ESTIMATES:
             return
         beacon = HEARTBEAT_BYTES + (SIGNATURE_BYTES if self.encoder.signing_key is not None else 0)
@@ -166,19 +168,20 @@ class Channel:
         if len(self._phases) == 1:
             self._phase_heard_s = now_s
 
-    def _listened(self, now_s: float) -> bool:
-        """While listening, whether the first cycle starts now (it is then scheduled): a cycle after
-        the first frame heard in a slot (every boat has been heard once), at the phase they keep."""
-        c = self.plan.cycle_s
-        if self.listen_until_s == math.inf:
-            self.listen_until_s = now_s + PHASE_LISTEN_CYCLES * c
+    def _listened(self, plan: ChannelPlan, until_s: float, now_s: float) -> bool:
+        """While listening (to ``plan``'s boats, until ``until_s``), whether the first cycle starts
+        now (it is then scheduled): a cycle after the first frame heard in a slot (every boat has
+        been heard once), at the phase they keep."""
+        c = plan.cycle_s
+        if until_s == math.inf:
+            until_s = self.listen_until_s = now_s + PHASE_LISTEN_CYCLES * c
         if self._phases:
             if now_s < self._phase_heard_s + c:
                 return False
             self.phase_s = boats_phase(self._phases, c)
             self.next_cycle_s = self.phase_s + c * math.ceil((now_s - self.phase_s) / c)
             self.phase_adopted = True
-        elif now_s < self.listen_until_s:
+        elif now_s < until_s:
             return False
         else:
             self.next_cycle_s = now_s  # nobody heard in a slot: start at a phase of our own
@@ -201,7 +204,11 @@ class Channel:
     def cycle_due(self, now_s: float) -> bool:
         """Whether a cycle starts now; if so the next is scheduled, keeping the cycle's phase
         and skipping whole cycles if the caller was late."""
-        if self.listen_until_s is not None and self.plan is not None and not self._listened(now_s):
+        if (
+            self.listen_until_s is not None
+            and self.plan is not None
+            and not self._listened(self.plan, self.listen_until_s, now_s)
+        ):
             return False
         due = self.next_cycle_s
         if self.plan is None or due is None or now_s < due:

@@ -74,7 +74,7 @@ class Verb:
     help: str
     args: tuple[Arg, ...] = ()
     #: Extra check of the arguments as a whole (raises CommandError).
-    check: Callable[[dict], None] | None = None
+    check: Callable[[dict[str, Any]], None] | None = None
 
 
 def _vessel(
@@ -83,7 +83,7 @@ def _vessel(
     return Arg("vessel", "vessel", help_, required=required)
 
 
-def _one_target(args: dict) -> None:
+def _one_target(args: dict[str, Any]) -> None:
     if "mission" in args and "waypoints" in args:
         raise CommandError("assign: give 'mission' or 'waypoints', not both", "assign", "mission")
     if "mission" not in args and "waypoints" not in args:
@@ -99,7 +99,7 @@ def _one_target(args: dict) -> None:
 OPERATOR_MODES = ("HOLD", "AUTO", "GUIDED", "RTL")
 
 
-def _known_mode(args: dict) -> None:
+def _known_mode(args: dict[str, Any]) -> None:
     if args["mode"] not in OPERATOR_MODES:
         raise CommandError(
             f"mode: mode={_short(args['mode'])}: expected one of {', '.join(OPERATOR_MODES)}",
@@ -108,7 +108,7 @@ def _known_mode(args: dict) -> None:
         )
 
 
-def _batch_fits(args: dict) -> None:
+def _batch_fits(args: dict[str, Any]) -> None:
     rate, cycle = args.get("rate_hz"), args.get("cycle_s")
     if rate is not None and cycle is not None and round(rate * cycle) > 255:
         raise CommandError(
@@ -119,7 +119,7 @@ def _batch_fits(args: dict) -> None:
         )
 
 
-def _survey_args(args: dict) -> None:
+def _survey_args(args: dict[str, Any]) -> None:
     action = args.get("action", "start")
     if action == "start" and ("area" not in args or "vessels" not in args):
         raise CommandError(
@@ -351,7 +351,7 @@ def _convert(verb: str, arg: Arg, value: Any) -> Any:
     return [_point(verb, arg, p, f"[{i}]") for i, p in enumerate(value)]
 
 
-def validate(request: Any) -> tuple[Verb, dict]:
+def validate(request: Any) -> tuple[Verb, dict[str, Any]]:
     """The verb of ``request`` and its checked arguments; raises :class:`CommandError`.
 
     ``sysid`` is taken as ``vessel`` (a system id on network 0 is its vessel id). Unknown fields

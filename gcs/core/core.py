@@ -32,6 +32,7 @@ import dataclasses
 import heapq
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,12 +42,12 @@ from dialect.errors import DialectError
 from dialect.modes import RoverMode
 from dialect.stream import REJECTED_KINDS, BadKind, Encoder, Frame, FrameParser
 from dialect.wrap import next_id, unwrap_boot_ms
-from planner import VehicleLimits, load_mission
+from planner import Mission, PlannedPath, VehicleLimits, load_mission
 from planner.errors import FileRefusedError, PlannerError
 from planner.files import TRUSTED, FileAccess
 
 from ..errors import OperatorFileError
-from ..uplink import CommandUplink
+from ..uplink import CommandUplink, PathUplink
 from ..vessel_id import VesselIdError, describe, network_of, vessel_id
 from . import downlink, durability, paths, verbs
 from .channel import Channel
@@ -57,9 +58,19 @@ from .linkplan import ChannelPlan
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
-from .registry import DuplicateSysid, Registry, VesselFound, VesselGone, VesselLost
+from .records import ChannelRecord, VesselRecord
+from .registry import (
+    Registry,
+    RegistryEvent,
+    VesselFound,
+    VesselGone,
+    VesselLost,
+)
 from .replan import PlanTables, Replanner
 from .transmit import GcsTransmitter, JoinSettings
+
+if TYPE_CHECKING:
+    from shapely.geometry import MultiPolygon, Polygon
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
 SLOT_CHECK_PERIOD_S = 1.0
@@ -155,7 +166,9 @@ class GcsCore:
         self.files: FileAccess = TRUSTED
         #: Verbs served outside the core (``survey``: gcs.survey.SurveyDesk): name ->
         #: handler(args, now_s).
-        self.verb_handlers: dict[str, Callable[[dict, float], tuple[dict, list[Action]]]] = {}
+        self.verb_handlers: dict[
+            str, Callable[[dict[str, Any], float], tuple[dict[str, Any], list[Action]]]
+        ] = {}
 
     # -------------------------------------------------------------------- links
     def add_link(
@@ -278,7 +291,7 @@ class GcsCore:
         now_s: float,
         kind: str = "standard",
         link: str = "mavsdk",
-        heartbeat: dict | None = None,
+        heartbeat: dict[str, Any] | None = None,
         network: int = 0,
     ) -> list[Action]:
         """Samples (and heartbeat facts) of a vessel that did not come in oceano frames.
@@ -317,7 +330,7 @@ class GcsCore:
         return actions + self.replanner.due()  # stock vessels come one at a time: plan now
 
     def _boot_clock(
-        self, v: Vessel, samples: Sequence[dm.VesselSample], actions: list
+        self, v: Vessel, samples: Sequence[dm.VesselSample], actions: list[Action]
     ) -> list[dm.VesselSample]:
         """``samples`` on ``v``'s boot clock unwrapped past 2**32 ms
         (:func:`dialect.wrap.unwrap_boot_ms`): over the wrap (49.7 days) the estimate goes on; a
@@ -366,8 +379,8 @@ class GcsCore:
         addr: object,
         f: Frame,
         now_s: float,
-        pending: dict,
-        actions: list,
+        pending: dict[int, list[dm.VesselSample]],
+        actions: list[Action],
         nbytes: int = 0,
     ) -> None:
         msg = f.message
@@ -406,25 +419,26 @@ class GcsCore:
                 self.channel(v.network).heard_in_slot(
                     v.sysid, v.plan_id_acked, nbytes, now_s
                 )  # (restored: its phase)
+                batch: Sequence[dm.VesselSample]
                 if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
-                    value = dm.Telemetry.from_mavlink(msg, self._steps)
-                    if downlink.apply_status(v, value, now_s):
+                    telemetry = dm.Telemetry.from_mavlink(msg, self._steps)
+                    if downlink.apply_status(v, telemetry, now_s):
                         self.dirty.add(vid)
+                    batch = telemetry.samples
+                elif msgid == mav.MAVLINK_MSG_ID_OCEANO_SAMPLE_BATCH:
+                    batch = dm.SampleBatch.from_mavlink(msg).samples
                 else:
-                    value = dm.from_mavlink(msg)
-                samples = (
-                    value.samples if isinstance(value, (dm.SampleBatch, dm.Telemetry)) else (value,)
-                )
-                samples = self._boot_clock(v, samples, actions)
+                    batch = (dm.VesselSample.from_mavlink(msg),)
+                samples = self._boot_clock(v, batch, actions)
                 pending.setdefault(vid, []).extend(samples)
                 if v.ages is None:
                     v.ages = downlink.SampleAges(self.config.sample_age_window)
                 v.ages.add(now_s, (s.t_s for s in samples))
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
-                ack = dm.PathAck.from_mavlink(msg)
-                if v.path is not None:  # an oceano vessel's: a PathUplink
+                path_ack = dm.PathAck.from_mavlink(msg)
+                if isinstance(v.path, PathUplink):  # an oceano vessel's path is a PathUplink
                     before = (v.path.held_end, v.path.current_index)
-                    v.path.on_ack(ack, now_s)
+                    v.path.on_ack(path_ack, now_s)
                     if (v.path.held_end, v.path.current_index) != before:
                         self.dirty.add(vid)
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK:
@@ -490,7 +504,7 @@ class GcsCore:
         return abs(o.lat_deg - ref.lat_deg) < 1e-6 and abs(o.lon_deg - ref.lon_deg) < 1e-6
 
     # ----------------------------------------------------------------- registry
-    def _registry_event(self, ev, now_s: float) -> list[Action]:
+    def _registry_event(self, ev: RegistryEvent, now_s: float) -> list[Action]:
         if isinstance(ev, VesselFound):
             v = self.vessels.setdefault(ev.vid, Vessel(ev.vid))
             if not ev.again:  # new in the registry
@@ -502,7 +516,10 @@ class GcsCore:
             found = "found again" if ev.again else "found"
             ch = self.channel(v.network)
             if not v.oceano:
-                out = [Alive(ev.vid, True), Notice("info", f"{v.kind} {v.name} {found}", ev.vid)]
+                out: list[Action] = [
+                    Alive(ev.vid, True),
+                    Notice("info", f"{v.kind} {v.name} {found}", ev.vid),
+                ]
                 if ch.plan_key != self.replanner.traffic_key(now_s, v.network):
                     ch.ask_replan(now_s)
                 return out
@@ -510,7 +527,7 @@ class GcsCore:
                 v.commands = CommandUplink(v.sysid, timing=self.config.timing)
             if not v.origin_held:  # (a restored vessel that acknowledged ours holds it)
                 self.transmitter.queue_origin(v, self.config.origin)
-            out: list[Action] = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
+            out = [Alive(ev.vid, True), Notice("info", f"{v.name} {found}", ev.vid)]
             # Joining: silent until its slot comes, not declared lost meanwhile; restored in its
             # slot (it holds it, and beats if it dropped it), it speaks every cycle: a silence is
             # one.
@@ -540,10 +557,9 @@ class GcsCore:
             ]
         if isinstance(ev, VesselGone):
             return self._forget(ev.vid, ev.silent_s, now_s)
-        if isinstance(ev, DuplicateSysid):
-            self.stats["duplicates"] += 1
-            return [Notice("error", ev.detail, ev.vid)]
-        return []
+        # The last kind of registry event: a DuplicateSysid.
+        self.stats["duplicates"] += 1
+        return [Notice("error", ev.detail, ev.vid)]
 
     def _forget(self, vid: int, silent_s: float, now_s: float) -> list[Action]:
         """A vessel silent for the retention time leaves the plan, the bus and the state DB.
@@ -671,7 +687,7 @@ class GcsCore:
         )
 
     # ----------------------------------------------------------------- payloads
-    def state_payload(self, v: Vessel) -> dict:
+    def state_payload(self, v: Vessel) -> dict[str, Any]:
         """The ``oceano.state/1`` payload of a vessel's latest fused state."""
         assert v.fused is not None
         return self.payloads.states([v], [v.fused])[0]
@@ -685,7 +701,7 @@ class GcsCore:
         closed: bool = False,
         limits: VehicleLimits | None = None,
         spacing_m: float | None = None,
-        geofence=None,
+        geofence: Polygon | MultiPolygon | None = None,
     ) -> list[Action]:
         """Plan ``waypoints_xy_m`` (local ENU) for a vessel and start uplinking it."""
         v = self.vessel(vid)
@@ -708,9 +724,8 @@ class GcsCore:
         """Plan a mission file (TOML or GeoJSON) for a vessel, in the fleet's local frame."""
         v = self.vessel(vid)
         try:
-            mission = self.files.loaded("mission", mission_path) or load_mission(
-                mission_path, self.files
-            )
+            held = self.files.loaded("mission", mission_path)  # a Mission a reader read ahead
+            mission = held if isinstance(held, Mission) else load_mission(mission_path, self.files)
         except FileRefusedError as exc:
             raise OperatorFileError(str(exc), "assign", "mission") from None
         except (PlannerError, OSError, ValueError) as exc:
@@ -719,7 +734,7 @@ class GcsCore:
             v, *paths.plan_mission(v, mission, mission_path, self.config, offset_m)
         )
 
-    def _install(self, v: Vessel, path, note: str | None = None) -> list[Action]:
+    def _install(self, v: Vessel, path: PlannedPath, note: str | None = None) -> list[Action]:
         points = paths.wire_points(path)
         pid = self._new_path_id(v)
         v.path = mission_type(v.kind).plan(v.sysid, pid, points, self.config.missions)
@@ -781,8 +796,8 @@ class GcsCore:
 
     # ----------------------------------------------------------------- commands
     def command(
-        self, request: dict, now_s: float, files: FileAccess | None = None
-    ) -> tuple[dict, list[Action]]:
+        self, request: dict[str, Any], now_s: float, files: FileAccess | None = None
+    ) -> tuple[dict[str, Any], list[Action]]:
         """Run an operator command (``{"verb": ..., ...}``); raises :class:`CommandError`.
 
         The request is validated first (:func:`gcs.core.commands.validate`), and every verb plans
@@ -807,7 +822,7 @@ class GcsCore:
         finally:
             self.files = previous
 
-    def status(self, now_s: float, vid: int | None = None) -> dict:
+    def status(self, now_s: float, vid: int | None = None) -> dict[str, Any]:
         """The fleet's status (one vessel's with ``vid``): vessels, plans, every counter."""
         plans = {
             str(n): {
@@ -833,18 +848,20 @@ class GcsCore:
             "lost_after_s": self.registry.lost_after_s,
         }
 
-    def vessel_status(self, v: Vessel, now_s: float) -> dict:
+    def vessel_status(self, v: Vessel, now_s: float) -> dict[str, Any]:
         """One vessel's entry in :meth:`status`."""
         return self.payloads.status(v, self.registry.vessels.get(v.vid), now_s)
 
     # -------------------------------------------------------------- durability
-    def snapshot(self, vids: Iterable[int]) -> list:
+    def snapshot(self, vids: Iterable[int]) -> list[VesselRecord]:
         """Durable records of these vessels (see :mod:`gcs.records.store`)."""
         return durability.snapshot(
             [self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload
         )
 
-    def restore(self, records: Iterable, channels: Iterable = ()) -> list[Action]:
+    def restore(
+        self, records: Iterable[VesselRecord], channels: Iterable[ChannelRecord] = ()
+    ) -> list[Action]:
         """Take back what a previous run stored: missions resume where the vessels had got to, each
         network's plan (:mod:`gcs.core.durability`) at the phase its boats keep (heard from the
         first tick)."""
@@ -860,7 +877,7 @@ class GcsCore:
         self.replanner.follow_cycle()
         return actions
 
-    def take_dirty_channels(self) -> list:
+    def take_dirty_channels(self) -> list[ChannelRecord]:
         """Durable records of the networks whose plan or its acknowledgements changed since the
         last call."""
         dirty, self.dirty_channels = self.dirty_channels, set()

@@ -38,7 +38,7 @@ OUT = (
 @numba.njit(
     types.float64[:, ::1](types.float64[:, ::1], types.float64[::1]), cache=True, nogil=True
 )
-def display_rows(states, geo):  # pragma: no cover - compiled
+def display_rows(states: np.ndarray, geo: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """``states`` (n, 14) → (n, 14) in :data:`OUT` order; ``geo`` is
     ``(lat0_deg, lon0_deg, deg_lat_per_m, deg_lon_per_m, tan(lat0) / 2R, cos(lat0))``.
 

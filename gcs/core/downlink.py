@@ -14,6 +14,7 @@ import math
 from array import array
 from collections.abc import Iterable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +22,8 @@ import dialect as mav
 from dialect import messages as dm
 
 from ..errors import ConfigError
+from ..uplink import PathUplink
+from .linkplan import ChannelPlan
 from .model import Vessel
 
 
@@ -67,7 +70,7 @@ class SampleAges:
         return round(float(np.percentile(held, q)) - self._min + self.floor_s, 3)
 
 
-def plan_summary(plan) -> dict:
+def plan_summary(plan: ChannelPlan) -> dict[str, Any]:
     """A channel plan as the GCS summary shows it (a :class:`gcs.core.linkplan.ChannelPlan`)."""
     return {
         "plan_id": plan.plan_id,
@@ -99,7 +102,7 @@ def apply_status(v: Vessel, frame: dm.Telemetry, now_s: float) -> bool:
         v.system_status = mav.MAV_STATE_ACTIVE if st.armed else mav.MAV_STATE_STANDBY
     v.mav_type = mav.MAV_TYPE_SURFACE_BOAT  # an oceano vessel is a boat
     ack = frame.path_ack()
-    if ack is None or v.path is None:
+    if ack is None or not isinstance(v.path, PathUplink):  # an oceano vessel's: a PathUplink
         return False
     before = (v.path.held_end, v.path.current_index)
     v.path.on_ack(ack, now_s)

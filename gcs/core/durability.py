@@ -19,6 +19,9 @@ its slot, not lost before :data:`RESTORE_GRACE_CYCLES` cycles, found by its firs
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from typing import Any, Protocol
+
+from planner import GeoOrigin
 
 from ..uplink import CommandUplink
 from ..vessel_id import vessel_id
@@ -34,7 +37,7 @@ RESTORE_GRACE_CYCLES = PHASE_LISTEN_CYCLES + 3
 
 
 def snapshot(
-    vessels: Iterable[Vessel], state_payload: Callable[[Vessel], dict]
+    vessels: Iterable[Vessel], state_payload: Callable[[Vessel], dict[str, Any]]
 ) -> list[VesselRecord]:
     """The durable records of ``vessels`` (``state_payload``: a vessel's ``oceano.state/1``)."""
     out = []
@@ -83,7 +86,9 @@ def restore(v: Vessel, r: VesselRecord, config: CoreConfig) -> list[Action]:
     return actions
 
 
-def channel_record(ch: Channel, vessels: dict[int, Vessel], origin) -> ChannelRecord | None:
+def channel_record(
+    ch: Channel, vessels: dict[int, Vessel], origin: GeoOrigin
+) -> ChannelRecord | None:
     """The durable record of ``ch`` (None without a plan): its plan, and of its vessels the plan id
     each acknowledged (an origin acknowledged is ``origin_held``)."""
     if ch.plan is None:
@@ -105,7 +110,16 @@ def channel_record(ch: Channel, vessels: dict[int, Vessel], origin) -> ChannelRe
     return ChannelRecord(ch.network, ch.plan, acked, held, (origin.lat_deg, origin.lon_deg))
 
 
-def channel_records(core, networks: list[int]) -> list[ChannelRecord]:
+class RecordedCore(Protocol):
+    """What :func:`channel_records` reads of a :class:`gcs.core.core.GcsCore` (not imported: the
+    core imports this module)."""
+
+    channels: dict[int, Channel]
+    vessels: dict[int, Vessel]
+    config: CoreConfig
+
+
+def channel_records(core: RecordedCore, networks: list[int]) -> list[ChannelRecord]:
     """The durable records of ``core``'s ``networks`` that have a plan."""
     out = [
         channel_record(core.channels[n], core.vessels, core.config.origin)
@@ -116,7 +130,11 @@ def channel_records(core, networks: list[int]) -> list[ChannelRecord]:
 
 
 def restore_channel(
-    ch: Channel, r: ChannelRecord, vessels: dict[int, Vessel], registry: Registry, origin
+    ch: Channel,
+    r: ChannelRecord,
+    vessels: dict[int, Vessel],
+    registry: Registry,
+    origin: GeoOrigin,
 ) -> list[Action]:
     """Take ``ch``'s plan back from ``r``: the vessels of its slots keep them, unheard yet; those
     that held ``origin`` (the GCS's now) are not sent it again."""

@@ -15,7 +15,7 @@ and their published position σ adds the autopilot's own error back.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -209,7 +209,7 @@ class Fusion:
             self.restarts += 1
         return samples[cut:]
 
-    def fuse(self, batches: dict[int, Sequence[VesselSample]]) -> list[FusedState]:
+    def fuse(self, batches: Mapping[int, Sequence[VesselSample]]) -> list[FusedState]:
         """Fuse every vessel's samples (each in time order); return one state per fused sample.
 
         One :meth:`~estimator.fleet.FleetFilter.step_sequence` call per filter takes every
@@ -245,6 +245,7 @@ class Fusion:
         t, z, valid = to_estimator([smp for vid in vids for smp in todo[vid]])
         idx = np.repeat(np.array([self.slot(vid) for vid in vids], dtype=np.intp), counts)
         r = filt.step_sequence(idx, t, z, valid)
+        assert r.x is not None and r.var is not None  # step_sequence always returns both
         gated = np.any(r.reason[:, _WATCHED] == _GATE, axis=1).tolist()
         rows = self._rows(t, r.x, r.var, floor_m2)
         masked = (~r.mask).sum(axis=1).tolist()
@@ -265,7 +266,7 @@ class Fusion:
                     restart and standard
                 ):  # a stock boat's gated report starts the new estimate
                     self.samples_fused += 1
-                    out.append(FusedState(vid, *rows[j], masked[j]))
+                    out.append(FusedState._make((vid, *rows[j], masked[j])))
                 if restart:
                     self._gated[vid] = 0
                     self.gate_restarts += 1

@@ -22,6 +22,7 @@ within a stream is checked.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 from dialect.signing import SignatureVerifier, fingerprint
 from dialect.stream import Encoder
@@ -173,11 +174,14 @@ class FleetKeys:
         for encoder in encoders:
             encoder.signing_key = self.encoder_key
 
-    def summary(self, vids: Iterable[int] = ()) -> dict:
+    def summary(self, vids: Iterable[int] = ()) -> dict[str, Any]:
         """For ``status``: fingerprints (never keys) of what is held; ``previous_key_frames``, the
         telemetry frames the previous keys verified; ``on_previous_key``, the vessels of ``vids``
         whose uplink still goes with one (retire once it is empty)."""
-        fp = lambda k: None if k is None else fingerprint(k)  # noqa: E731
+
+        def fp(k: bytes | None) -> str | None:
+            return None if k is None else fingerprint(k)
+
         old = {self.previous_fleet, *self.previous_vessels.values()} - {None}
         return {
             "fleet": fp(self.fleet),

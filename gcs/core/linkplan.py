@@ -23,6 +23,7 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from dialect import telemetry_codec as tc
 from dialect.budget import realistic_samples
@@ -304,7 +305,7 @@ def plan_channel(
 PLAN_RECORD_SCHEMA = "oceano.link-plan/1"
 
 
-def plan_record(plan: ChannelPlan) -> dict:
+def plan_record(plan: ChannelPlan) -> dict[str, Any]:
     """``plan`` as a JSON object (:func:`plan_from_record` takes it back exactly): what a state DB
     keeps, so that a restarted GCS runs the plan its boats still keep to."""
     return {

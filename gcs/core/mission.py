@@ -12,7 +12,7 @@ two classes writes their internals.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -38,7 +38,10 @@ class MissionUplink(StoredPath, Protocol):
     path_id: int
     points: np.ndarray  # (M, 3): x m, y m (local ENU), speed m/s
     held_first: int  # the first point of what the vessel holds (where a restored path resumed)
-    lowest_index_sent: int | None  # in this process; None where not tracked
+
+    @property
+    def lowest_index_sent(self) -> int | None:
+        """The lowest point index sent in this process; None where not tracked."""
 
     @property
     def total(self) -> int: ...
@@ -46,10 +49,10 @@ class MissionUplink(StoredPath, Protocol):
     @property
     def finished(self) -> bool: ...
 
-    def counters(self) -> dict:
+    def counters(self) -> dict[str, Any]:
         """The :data:`UPLINK_COUNTERS` (status and link payloads)."""
 
-    def details(self) -> dict:
+    def details(self) -> dict[str, Any]:
         """Counters of this kind of uplink only (status)."""
 
     @classmethod
@@ -61,7 +64,7 @@ class MissionUplink(StoredPath, Protocol):
         """A stored path, resumed where the vessel had got to."""
 
 
-def path_record(mission: MissionUplink, payload: dict) -> PathRecord:
+def path_record(mission: MissionUplink, payload: dict[str, Any]) -> PathRecord:
     """The durable record of ``mission``'s path and progress (``payload``: its path payload)."""
     return PathRecord(
         mission.path_id,

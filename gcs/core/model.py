@@ -11,7 +11,9 @@ boat's MAVSDK shell, vessels to forget, notices.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 from dialect.telemetry_codec import FULL_STEPS, steps_for_sigma
 from dialect.units import BAUD
@@ -37,7 +39,7 @@ class Send:
 class Publish:
     what: str  # "state" | "path" | "link"
     vid: int  # vessel id (gcs.vessel_id)
-    payload: dict
+    payload: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,15 @@ class Acked:
     done: bool = False
 
 
+class SampleAgeRing(Protocol):
+    """How old a vessel's samples are on arrival: a :class:`gcs.core.downlink.SampleAges` (not
+    imported: that module imports this one)."""
+
+    def add(self, arrival_s: float, sample_times_s: Iterable[float]) -> None: ...
+
+    def percentile(self, q: float) -> float | None: ...
+
+
 @dataclass
 class Vessel:
     """One vessel as the core knows it, keyed by its vessel id (:mod:`gcs.vessel_id`)."""
@@ -180,14 +191,14 @@ class Vessel:
     setup: list[Acked] = field(default_factory=list)
     commands: CommandUplink | None = None
     path: MissionUplink | None = None
-    path_payload: dict | None = None
+    path_payload: dict[str, Any] | None = None
     next_path_id: int = 1
-    plan_id_acked: int = -1
+    plan_id_acked: int | None = -1  # None: it gave its slot up and beat for a new one
     plan_acked: object = None  # the OCEANO_LINK_PLAN (dialect LinkPlan) it acknowledged last
     plan_acked_s: float = -math.inf  # when (s)
     origin_held: bool = False  # it acknowledged (or reported) the GCS's origin
     join_s: float | None = None  # from its first frame to its first slot confirmed (s)
-    ages: object = None  # gcs.core.downlink.SampleAges of its oceano samples, once it sends some
+    ages: SampleAgeRing | None = None  # of its oceano samples, once it sends some
     reached: int = -1
     bad_decode: int = 0
     last_boot_ms: int = -1

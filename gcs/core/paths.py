@@ -12,15 +12,19 @@ naming the vessel and the field.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner import GeoOrigin, PlannedPath, VehicleLimits, plan_path
+from planner import GeoOrigin, Mission, PlannedPath, VehicleLimits, plan_path
 from planner.errors import PlannerError
 from planner.start import start_from_pose
 
 from .commands import MAX_OFFSET_M, CommandError
 from .model import CoreConfig, Vessel
+
+if TYPE_CHECKING:
+    from shapely.geometry import MultiPolygon, Polygon
 
 #: The dialect codes positions within ±20 971.51 m of the origin: a planned point outside is
 #: refused.
@@ -67,7 +71,9 @@ def check_extent(vid: int, wps: np.ndarray, spacing_m: float, closed: bool, c: C
         )
 
 
-def check_path(vid: int, path, c: CoreConfig, geofence=None) -> None:
+def check_path(
+    vid: int, path: PlannedPath, c: CoreConfig, geofence: Polygon | MultiPolygon | None = None
+) -> None:
     """The planned path: inside the dialect's range, under the point limit, inside the fences."""
     if len(path.x_m) > c.max_points:
         raise CommandError(
@@ -177,7 +183,7 @@ def plan_waypoints(
     closed: bool = False,
     limits: VehicleLimits | None = None,
     spacing_m: float | None = None,
-    geofence=None,
+    geofence: Polygon | MultiPolygon | None = None,
     what: str = "mission",
     field: str = "waypoints",
 ) -> tuple[PlannedPath, str | None]:
@@ -197,7 +203,11 @@ def plan_waypoints(
 
 
 def plan_mission(
-    v: Vessel, mission, name: str, c: CoreConfig, offset_m: tuple[float, float] = (0.0, 0.0)
+    v: Vessel,
+    mission: Mission,
+    name: str,
+    c: CoreConfig,
+    offset_m: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[PlannedPath, str | None]:
     """Plan a loaded :class:`planner.Mission` for ``v`` in the fleet's local frame (moved by
     ``offset_m``, m); the mission's own water bounds it when it is drawn in the fleet's frame."""
@@ -227,7 +237,7 @@ def plan_mission(
     )
 
 
-def wire_points(path) -> np.ndarray:
+def wire_points(path: PlannedPath) -> np.ndarray:
     """The (M, 3) sub-waypoints (x m, y m, speed m/s) an uplink carries of a planned path."""
     points = np.column_stack((path.x_m, path.y_m, np.clip(path.speed_mps, 0, 12.75)))
     # The planner's last step is whatever is left of the path (possibly millimetres); on the

@@ -14,11 +14,12 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from dialect.modes import mode_name
-from planner import GeoOrigin
+from planner import GeoOrigin, PlannedPath
 
 from ..schemas import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE
 from .display import display_rows
@@ -35,7 +36,9 @@ class Payloads:
         self.fleet = fleet
         self.origin = origin
 
-    def states(self, vessels: Sequence[Vessel], states: Sequence[FusedState]) -> list[dict]:
+    def states(
+        self, vessels: Sequence[Vessel], states: Sequence[FusedState]
+    ) -> list[dict[str, Any]]:
         """One ``oceano.state/1`` payload per state (of ``vessels[i]``), rounded for display.
 
         The numbers of all states are rounded and converted together (a flush publishes
@@ -85,7 +88,7 @@ class Payloads:
             out.append(payload)
         return out
 
-    def path(self, v: Vessel, path, path_id: int, points: int) -> dict:
+    def path(self, v: Vessel, path: PlannedPath, path_id: int, points: int) -> dict[str, Any]:
         """The ``oceano.path/1`` payload of a planned path (:class:`planner.Path`) of ``points``
         sub-waypoints."""
         lat, lon = self.geodetic_arrays(path.x_m, path.y_m)
@@ -108,8 +111,13 @@ class Payloads:
         }
 
     def link(
-        self, v: Vessel, rec: LinkPresence, plan: ChannelPlan | None, counts: dict, now_s: float
-    ) -> dict:
+        self,
+        v: Vessel,
+        rec: LinkPresence,
+        plan: ChannelPlan | None,
+        counts: dict[str, Any],
+        now_s: float,
+    ) -> dict[str, Any]:
         """The ``oceano.link/1`` payload: the vessel's frames and loss, its slot, its uplink."""
         slot = plan.slot_of(v.sysid) if plan else None
         out = {
@@ -134,7 +142,7 @@ class Payloads:
             },
             "late_samples": counts.get("late", 0),
             "slot": None
-            if slot is None
+            if slot is None or plan is None
             else {
                 "start_s": slot.start_s,
                 "len_s": slot.len_s,
@@ -148,7 +156,7 @@ class Payloads:
         return out
 
     @staticmethod
-    def status(v: Vessel, rec: LinkPresence | None, now_s: float) -> dict:
+    def status(v: Vessel, rec: LinkPresence | None, now_s: float) -> dict[str, Any]:
         """A vessel's entry in the ``status`` command's reply."""
         out = {
             "vessel": v.vid,
@@ -211,8 +219,8 @@ class Payloads:
     def _deg_per_m(self) -> tuple[float, float]:
         from planner import to_geodetic
 
-        lat_n, _ = to_geodetic(0.0, 1.0, self.origin)
-        _, lon_e = to_geodetic(1.0, 0.0, self.origin)
+        lat_n, _ = to_geodetic(np.asarray(0.0), np.asarray(1.0), self.origin)
+        _, lon_e = to_geodetic(np.asarray(1.0), np.asarray(0.0), self.origin)
         o = self.origin
         return float(lon_e) - o.lon_deg, float(lat_n) - o.lat_deg
 

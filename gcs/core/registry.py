@@ -72,8 +72,8 @@ class LinkPresence:
     heard: bool = (
         True  # False: restored from a state DB and not heard since (no link or address yet)
     )
-    _addr_seen: dict = field(default_factory=dict, repr=False)
-    _backwards_at: deque = field(default_factory=lambda: deque(maxlen=8), repr=False)
+    _addr_seen: dict[tuple[str, object], float] = field(default_factory=dict, repr=False)
+    _backwards_at: deque[float] = field(default_factory=lambda: deque(maxlen=8), repr=False)
 
     @property
     def loss(self) -> float:

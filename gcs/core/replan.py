@@ -138,7 +138,7 @@ class Replanner:
                 out.setdefault(net, []).append(VesselTraffic(sysid))
         return out
 
-    def traffic_key(self, now_s: float, network: int) -> tuple:
+    def traffic_key(self, now_s: float, network: int) -> tuple[tuple[int, str], ...]:
         """What ``network``'s plan is made of now (compared with :attr:`Channel.plan_key`)."""
         return tuple((t.sysid, t.kind) for t in self.traffic(now_s, network).get(network, []))
 

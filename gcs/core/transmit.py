@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import dialect as mav
 from dialect import messages as dm
+from planner import GeoOrigin
 
-from ..uplink import UplinkTiming
+from ..uplink import PathUplink, UplinkFailed, UplinkTiming
 from .channel import Channel
 from .join import MAX_JOINED, join_window
 from .keys import FleetKeys
@@ -51,7 +52,7 @@ class GcsTransmitter:
     """Builds each cycle's frames for one GCS; its collaborators are given, never reached for."""
 
     def __init__(
-        self, registry: Registry, keys: FleetKeys, timing: UplinkTiming, stats: dict
+        self, registry: Registry, keys: FleetKeys, timing: UplinkTiming, stats: dict[str, int]
     ) -> None:
         self.registry = registry
         self.keys = keys
@@ -63,7 +64,7 @@ class GcsTransmitter:
 
     # ---------------------------------------------------------------- setup
     @staticmethod
-    def queue_origin(v: Vessel, origin) -> None:
+    def queue_origin(v: Vessel, origin: GeoOrigin) -> None:
         """Send our mission origin until the vessel acknowledges it."""
         if any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup):
             return
@@ -98,6 +99,8 @@ class GcsTransmitter:
             self.stats["cycles_fenced"] = self.stats.get("cycles_fenced", 0) + 1
             return []
         plan = ch.plan
+        # The core runs a cycle only when one is due, and one is due only with a plan.
+        assert plan is not None, "a cycle of a channel without a plan"
         records = self.registry.vessels
         actions: list[Action] = []
         # The beacon's custom_mode (a GCS has no mode) carries the cycle in force (ms): a boat
@@ -150,7 +153,7 @@ class GcsTransmitter:
                 self.stats["join_windows"] = self.stats.get("join_windows", 0) + 1
                 for link, addr in dests:
                     actions.append(Send(link, addr, frame))
-            budget = self._plan_for_many(now_s, ch, vessels, budget, dests, actions)
+            budget = self._plan_for_many(now_s, ch, plan, vessels, budget, dests, actions)
         ch.cycles += 1
         if not vessels:
             return actions
@@ -160,14 +163,14 @@ class GcsTransmitter:
         while progress and budget >= MIN_FRAME_BYTES:
             progress = False
             for v in order:
-                frame, events = self._next(v, ch, now_s, budget)
+                data, events = self._next(v, ch, plan, now_s, budget)
                 for e in events:
                     self.stats["uplink_failures"] += 1
                     actions.append(Notice("warning", f"{v.name}: {e.what}", v.vid))
-                if frame is None:
+                if data is None:
                     continue
-                budget -= len(frame)
-                send = self._send_to(v, frame)
+                budget -= len(data)
+                send = self._send_to(v, data)
                 if send is not None:
                     actions.append(send)
                 progress = True
@@ -185,6 +188,7 @@ class GcsTransmitter:
         self,
         now_s: float,
         ch: Channel,
+        plan: ChannelPlan,
         vessels: list[Vessel],
         budget: int,
         dests: list[tuple[str, object]],
@@ -192,8 +196,8 @@ class GcsTransmitter:
     ) -> int:
         """The link plans due to go, as one frame when two or more are (a fleet that joins): a frame
         each took the 12 boats' plans two a cycle, 5 s for 10 of them. Each vessel still
-        acknowledges its own, and what is not acknowledged goes again. Returns the budget left."""
-        plan = ch.plan
+        acknowledges its own, and what is not acknowledged goes again. Returns the budget left
+        (``plan``: ``ch``'s)."""
         index = {s.sysid: k for k, s in enumerate(plan.slots)}
         due: dict[int, Acked] = {}
         for v in vessels:
@@ -252,9 +256,11 @@ class GcsTransmitter:
         self.stats["uplink_frames"] += 1
         return Send(rec.link, rec.addr, data)
 
-    def _next(self, v: Vessel, ch: Channel, now_s: float, budget: int) -> tuple[bytes | None, list]:
-        """The next frame for ``v`` that fits ``budget`` bytes, and the uplink failures found."""
-        plan = ch.plan
+    def _next(
+        self, v: Vessel, ch: Channel, plan: ChannelPlan, now_s: float, budget: int
+    ) -> tuple[bytes | None, list[UplinkFailed]]:
+        """The next frame for ``v`` that fits ``budget`` bytes, and the uplink failures found
+        (``plan``: ``ch``'s)."""
         cycle, encoder, key = plan.cycle_s, ch.encoder, self.keys.key_for(v.vid)
         for item in v.setup:
             if now_s - item.sent_at >= self._wait(item, cycle):
@@ -282,9 +288,8 @@ class GcsTransmitter:
             if events:
                 return None, events
         origin_pending = any(i.msgid == mav.MAVLINK_MSG_ID_OCEANO_ORIGIN for i in v.setup)
-        if (
-            v.path is not None and not origin_pending
-        ):  # local points mean nothing without our origin
+        # Local points mean nothing without our origin; an oceano vessel's path is a PathUplink.
+        if isinstance(v.path, PathUplink) and not origin_pending:
             # A window longer than what is left of the GCS slot would run into the first vessel's.
             fit = (
                 budget - WINDOW_OVERHEAD_BYTES - (SIGNATURE_BYTES if key is not None else 0)
@@ -295,9 +300,7 @@ class GcsTransmitter:
                 v.fused is not None and not v.path.windows_acked
             ):  # the boat may be past its start by now
                 v.path.start_near(float(v.fused.x_m), float(v.fused.y_m))
-            window, events = v.path.next_frame(
-                now_s, cycle, 128 / plan.bytes_per_s, fit
-            )  # an oceano PathUplink
+            window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s, fit)
             if window is not None:
                 return encoder.encode(window, key=key), events
             return None, events

@@ -10,32 +10,72 @@ the reply (a plain dict) and the actions to carry out.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 import dialect as mav
 from dialect.errors import DialectError
 from dialect.modes import RoverMode, mode_name
+from planner import VehicleLimits
 
 from ..errors import CommandError
-from .linkplan import LinkPlanError
-from .model import Action, Drive
+from .linkplan import ChannelPlan, LinkPlanError
+from .model import Action, CoreConfig, Drive, Vessel
+from .replan import Replanner
 
-#: A :class:`gcs.core.core.GcsCore` (not imported: the core imports this module).
-GcsCore = Any
+
+class VerbsCore(Protocol):
+    """What the verbs use of a :class:`gcs.core.core.GcsCore` (not imported: the core imports
+    this module)."""
+
+    config: CoreConfig
+    vessels: dict[int, Vessel]
+    replanner: Replanner
+
+    @property
+    def plans(self) -> Mapping[int, ChannelPlan]: ...
+
+    def status(self, now_s: float, vid: int | None = None) -> dict[str, Any]: ...
+
+    def vessel(self, vid: object) -> Vessel: ...
+
+    def assign_mission_file(
+        self, vid: int, mission_path: str, offset_m: tuple[float, float] = (0.0, 0.0)
+    ) -> list[Action]: ...
+
+    def assign_path(
+        self,
+        vid: int,
+        waypoints_xy_m: np.ndarray,
+        *,
+        closed: bool = False,
+        limits: VehicleLimits | None = None,
+    ) -> list[Action]: ...
+
+    def start(self, vid: int) -> list[Action]: ...
+
+    def set_mode(self, vid: int, mode: int) -> list[Action]: ...
+
+
+#: A :class:`gcs.core.core.GcsCore`, as the verbs see it.
+GcsCore = VerbsCore
 
 MODE_AUTO, MODE_HOLD = int(RoverMode.AUTO), int(RoverMode.HOLD)
-Handler = Callable[[GcsCore, dict, float], tuple[dict, list[Action]]]
+Handler = Callable[[GcsCore, dict[str, Any], float], tuple[dict[str, Any], list[Action]]]
 
 
-def status(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def status(
+    core: GcsCore, args: dict[str, Any], now_s: float
+) -> tuple[dict[str, Any], list[Action]]:
     return core.status(now_s, args.get("vessel")), []
 
 
-def assign(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def assign(
+    core: GcsCore, args: dict[str, Any], now_s: float
+) -> tuple[dict[str, Any], list[Action]]:
     vid = args["vessel"]
     if "mission" in args:
         actions = core.assign_mission_file(vid, args["mission"], args.get("offset_m", (0.0, 0.0)))
@@ -49,6 +89,7 @@ def assign(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]
     if args.get("start"):
         actions = list(actions) + core.start(vid)
     v = core.vessels[vid]
+    assert v.path is not None  # the path just assigned
     return {
         "vessel": vid,
         "sysid": v.sysid,
@@ -57,7 +98,7 @@ def assign(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]
     }, actions
 
 
-def _cruise(core: GcsCore, args: dict):
+def _cruise(core: GcsCore, args: dict[str, Any]) -> VehicleLimits | None:
     """The vessel limits with ``speed_mps`` as the cruise speed (None: the configured ones), if
     within them."""
     if "speed_mps" not in args:
@@ -73,7 +114,7 @@ def _cruise(core: GcsCore, args: dict):
     return replace(lim, speed_mps=float(speed))
 
 
-def start(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def start(core: GcsCore, args: dict[str, Any], now_s: float) -> tuple[dict[str, Any], list[Action]]:
     vid = args["vessel"]
     actions = core.start(vid)
     return {
@@ -84,8 +125,8 @@ def start(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
 
 
 def hold(
-    core: GcsCore, args: dict, now_s: float, mode: int = MODE_HOLD
-) -> tuple[dict, list[Action]]:
+    core: GcsCore, args: dict[str, Any], now_s: float, mode: int = MODE_HOLD
+) -> tuple[dict[str, Any], list[Action]]:
     vid = args["vessel"]
     actions = core.set_mode(vid, mode)
     return {
@@ -95,11 +136,13 @@ def hold(
     }, actions
 
 
-def resume(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def resume(
+    core: GcsCore, args: dict[str, Any], now_s: float
+) -> tuple[dict[str, Any], list[Action]]:
     return hold(core, args, now_s, MODE_AUTO)
 
 
-def arm(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def arm(core: GcsCore, args: dict[str, Any], now_s: float) -> tuple[dict[str, Any], list[Action]]:
     vid, armed = args["vessel"], args["armed"]
     v = core.vessel(vid)
     if not v.oceano:
@@ -111,16 +154,17 @@ def arm(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
     return {"vessel": vid, "sysid": v.sysid, "queued": ["arm" if armed else "disarm"]}, []
 
 
-def mode(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def mode(core: GcsCore, args: dict[str, Any], now_s: float) -> tuple[dict[str, Any], list[Action]]:
     return hold(core, args, now_s, int(RoverMode[args["mode"]]))
 
 
-def goto(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def goto(core: GcsCore, args: dict[str, Any], now_s: float) -> tuple[dict[str, Any], list[Action]]:
     vid = args["vessel"]
     actions = core.assign_path(vid, np.asarray([args["point"]], dtype=float)) + core.set_mode(
         vid, MODE_AUTO
     )
     v = core.vessels[vid]
+    assert v.path is not None  # the path just assigned
     return {
         "vessel": vid,
         "sysid": v.sysid,
@@ -129,7 +173,9 @@ def goto(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
     }, actions
 
 
-def set_rates(core: GcsCore, args: dict, now_s: float) -> tuple[dict, list[Action]]:
+def set_rates(
+    core: GcsCore, args: dict[str, Any], now_s: float
+) -> tuple[dict[str, Any], list[Action]]:
     rate = args.get("rate_hz", core.config.rate_hz)
     cycle = args.get("cycle_s", core.config.cycle_s)
     if round(rate * cycle) > 255:
