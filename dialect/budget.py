@@ -203,7 +203,8 @@ ARDUPILOT_STREAM_HZ = (
     ("SYS_STATUS", 1.0),
     ("MISSION_CURRENT", 1.0),
 )
-#: What the GCS sets with SET_MESSAGE_INTERVAL on a standard boat (:mod:`gcs.standard`), Hz; 0 = off.
+#: What the GCS sets with SET_MESSAGE_INTERVAL on a standard boat (:mod:`gcs.standard`), Hz;
+#: 0 = off.
 #: Fusion needs position, velocity and heading (GLOBAL_POSITION_INT, ATTITUDE); progress needs
 #: MISSION_CURRENT; GPS_RAW_INT (the receiver's own fix, for fix quality and a raw-GNSS check) and
 #: the rest are what a console shows and can come slowly.
@@ -384,7 +385,8 @@ def format_table(
     """A plain-text table; with ``ratio_to``, a column of bytes per sample relative to it."""
     ref = next((b for b in budgets if b.name == ratio_to), None)
     head = (
-        f"link {params.baud} baud 8N1 = {params.bytes_per_s:.0f} B/s, {params.rate_hz:g} Hz per boat, "
+        f"link {params.baud} baud 8N1 = {params.bytes_per_s:.0f} B/s, "
+        f"{params.rate_hz:g} Hz per boat, "
         f"1 Hz HEARTBEAT, {params.uplink_reserve:.0%} uplink reserve, "
         f"{'signed' if params.signed else 'unsigned'}"
     )
@@ -394,8 +396,8 @@ def format_table(
     lines = [head, cols, "-" * len(cols)]
     for b in budgets:
         line = (
-            f"{b.name:<17} {b.bytes_per_sample:>9.2f} {b.bytes_per_boat_s:>9.1f} {b.airtime_share:>8.1%} "
-            f"{b.max_boats:>9d}"
+            f"{b.name:<17} {b.bytes_per_sample:>9.2f} {b.bytes_per_boat_s:>9.1f} "
+            f"{b.airtime_share:>8.1%} {b.max_boats:>9d}"
         )
         if ref:
             line += f" {b.bytes_per_sample / ref.bytes_per_sample:>14.3f}"

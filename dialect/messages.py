@@ -124,7 +124,8 @@ class VesselSample:
     def from_readings(
         cls, time_boot_ms: int, values: Sequence[float], valid: int = Valid.ALL
     ) -> VesselSample:
-        """Sample from eight readings in :data:`codec.FIELD_NAMES` order; NaN/inf clear their bit."""
+        """Sample from eight readings in :data:`codec.FIELD_NAMES` order; NaN/inf clear their
+        bit."""
         if len(values) != len(codec.SAMPLE_FIELDS):
             raise DialectRangeError(
                 "values", len(values), f"exactly {len(codec.SAMPLE_FIELDS)} readings"
@@ -207,7 +208,8 @@ class SampleBatch:
 
 
 def split_batches(samples: Sequence[VesselSample], batch_len: int) -> list[SampleBatch]:
-    """Cut ``samples`` into batches of at most ``batch_len``, fewer where a batch overflows a frame."""
+    """Cut ``samples`` into batches of at most ``batch_len``, fewer where a batch overflows a
+    frame."""
     _check_int("batch_len", batch_len, 1, 255)
     out: list[SampleBatch] = []
     i = 0

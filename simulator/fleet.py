@@ -73,8 +73,8 @@ class SimFleet:
         start). Until then its vehicle core is off: :meth:`on` is False, and a harness neither
         polls it nor hands it frames (its boat floats, as a boat at its mooring does).
     log : bool
-        Keep the true track of every tick (:meth:`truth`); it grows with the run (~1.5 kB a 5 Hz tick
-        for 12 boats), so a run of days goes without.
+        Keep the true track of every tick (:meth:`truth`); it grows with the run (~1.5 kB a 5 Hz
+        tick for 12 boats), so a run of days goes without.
     """
 
     def __init__(
@@ -225,7 +225,8 @@ class SimFleet:
         return out
 
     def write_truth(self, path: str | Path) -> Path:
-        """Write :meth:`truth_arrays` as ``.npz``, or as JSON lines (one boat a line) for ``.jsonl``."""
+        """Write :meth:`truth_arrays` as ``.npz``, or as JSON lines (one boat a line) for
+        ``.jsonl``."""
         p = Path(path)
         arrays = self.truth_arrays()
         if p.suffix.lower() in (".jsonl", ".json"):

@@ -32,16 +32,17 @@ class ReferencePath:
         return int(self.x_m.size)
 
     def window(self, first: int, count: int) -> dict[str, np.ndarray | int]:
-        """Keyword arguments of ``PathFollower.load_window`` for sub-waypoints first..first+count−1."""
+        """Keyword arguments of ``PathFollower.load_window`` for sub-waypoints
+        first..first+count−1."""
         sl = slice(first, first + count)
-        return dict(
-            first_index=first,
-            x_m=self.x_m[sl],
-            y_m=self.y_m[sl],
-            speed_mps=self.speed_mps[sl],
-            heading_rad=self.heading_rad[sl],
-            curvature_1pm=self.curvature_1pm[sl],
-        )
+        return {
+            "first_index": first,
+            "x_m": self.x_m[sl],
+            "y_m": self.y_m[sl],
+            "speed_mps": self.speed_mps[sl],
+            "heading_rad": self.heading_rad[sl],
+            "curvature_1pm": self.curvature_1pm[sl],
+        }
 
 
 def filleted_path(
@@ -106,7 +107,7 @@ def filleted_path(
     y = np.empty_like(s)
     h = np.empty_like(s)
     k = np.empty_like(s)
-    for j, (length, start, h0, kappa) in enumerate(pieces):
+    for j, (_length, start, h0, kappa) in enumerate(pieces):
         m = idx == j
         u = s[m] - bounds[j]
         if kappa == 0.0:

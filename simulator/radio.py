@@ -64,10 +64,12 @@ class GilbertElliott:
 
     @classmethod
     def bursts(cls, mean_bad_s: float, mean_good_s: float, loss_bad: float = 1.0) -> GilbertElliott:
-        """A time-based burst channel: outages of mean ``mean_bad_s`` s, gaps of mean ``mean_good_s`` s."""
+        """A time-based burst channel: outages of mean ``mean_bad_s`` s, gaps of mean
+        ``mean_good_s`` s."""
         if not (mean_bad_s > 0 and mean_good_s > 0):
             raise SimulatorParameterError(
-                f"GilbertElliott.bursts: mean_bad_s = {mean_bad_s!r}, mean_good_s = {mean_good_s!r}: must be > 0"
+                f"GilbertElliott.bursts: mean_bad_s = {mean_bad_s!r}, "
+                f"mean_good_s = {mean_good_s!r}: must be > 0"
             )
         return cls(0.0, 0.0, 0.0, loss_bad, float(mean_bad_s), float(mean_good_s))
 

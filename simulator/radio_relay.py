@@ -5,8 +5,9 @@ from which address) and datagrams out (to which address, when). Each datagram is
 burst. A boat is identified by its source address, which is also its radio station, so
 boats collide with each other and with the GCS but never with themselves; frames for the
 boats side go to every boat address heard so far, frames for the GCS side to every GCS address
-heard (a standby GCS beside the primary registers its radio with an empty datagram) (a radio is a broadcast medium; MAVLink's
-target ids sort out the rest). The sockets, the URLs and the wall clock are the shell's
+heard (a standby GCS beside the primary registers its radio with an empty datagram) (a radio is
+a broadcast medium; MAVLink's target ids sort out the rest). The sockets, the URLs and the wall
+clock are the shell's
 (:mod:`gcs.sitl.relay`).
 """
 
@@ -47,7 +48,9 @@ class RelayCore:
         if addr not in peers:
             peers.append(addr)
         if not data:
-            return  # an empty datagram only says "I listen here" (a standby GCS's radio): nothing on the air
+            # An empty datagram only says "I listen here" (a standby GCS's radio): nothing on the
+            # air.
+            return
         self.channel.transmit(t_s, side, data, station=(side, addr))
 
     def poll(self, t_s: float) -> list[tuple[str, Address, bytes]]:

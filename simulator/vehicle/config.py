@@ -1,4 +1,5 @@
-"""How a simulated vehicle behaves on its link: the typed, immutable settings of :class:`VehicleCore`.
+"""How a simulated vehicle behaves on its link: the typed, immutable settings of
+:class:`VehicleCore`.
 
 One frozen dataclass, validated on construction (a bad value raises
 :class:`~simulator.errors.SimulatorParameterError` naming the field), handed to every part of the
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 
 from dialect.messages import GCS_SYSTEM_ID
 from dialect.units import BAUD, BITS_PER_BYTE_8N1
-from planner import VehicleLimits
+from planner.limits import VehicleLimits
 from simulator.errors import SimulatorParameterError
 
 
@@ -89,8 +90,9 @@ class VehicleConfig:
     downlink : str
         ``"telemetry"``: OCEANO_TELEMETRY frames that carry the status (mode, arming, path
         progress); under a link plan they stand for the HEARTBEAT, the progress PATH_ACK and
-        the answer to an accepted window, which then stay off the radio. ``"batch"``: OCEANO_SAMPLE_BATCH with HEARTBEAT and PATH_ACK
-        (the encoding before it, kept to compare).
+        the answer to an accepted window, which then stay off the radio. ``"batch"``:
+        OCEANO_SAMPLE_BATCH with HEARTBEAT and PATH_ACK (the encoding before it, kept to
+        compare).
     """
 
     baud: float = float(BAUD)
@@ -156,7 +158,8 @@ class VehicleConfig:
             )
         if self.signing_max_lead_s is not None and not self.signing_max_lead_s >= 0:
             raise SimulatorParameterError(
-                f"VehicleConfig.signing_max_lead_s = {self.signing_max_lead_s!r}: must be >= 0 (or None)"
+                f"VehicleConfig.signing_max_lead_s = {self.signing_max_lead_s!r}: "
+                "must be >= 0 (or None)"
             )
         if not self.signing_window_s >= 0:
             raise SimulatorParameterError(

@@ -485,7 +485,8 @@ class Helm:
         self.tx.queue(self.mission_current_message(), key=mav.MAVLINK_MSG_ID_MISSION_CURRENT)
 
     def gcs_failsafe(self, enable: int, action: int) -> RoverMode | None:
-        """The GCS-loss failsafe has fired: ArduPilot Rover's ``FS_GCS_ENABLE`` in a plain AUTO mission.
+        """The GCS-loss failsafe has fired: ArduPilot Rover's ``FS_GCS_ENABLE`` in a plain AUTO
+        mission.
 
         ``enable`` 0: disabled (the mission goes on); 1: take ``FS_ACTION`` (0 nothing, 1 RTL,
         2 HOLD, 3 SmartRTL-or-RTL and 4 SmartRTL-or-HOLD, both without SmartRTL here); 2: take it,

@@ -25,11 +25,14 @@ from dialect.messages import JoinWindow
 
 CW_MAX = 4
 HOLD_WINDOWS = 3
-#: Without a window heard for this long (s, times the link's time scale) the boat sends freely again.
+#: Without a window heard for this long (s, times the link's time scale) the boat sends freely
+#: again.
 WINDOW_TIMEOUT_S = 5.0
-#: After a beacon the boat keeps quiet this long for the window that follows it (s, scaled likewise).
+#: After a beacon the boat keeps quiet this long for the window that follows it (s, scaled
+#: likewise).
 BEACON_HOLD_S = 2.0
-#: After switch-on, without a beacon, the boat sends only its HEARTBEAT this long (s, scaled likewise;
+#: After switch-on, without a beacon, the boat sends only its HEARTBEAT this long (s, scaled
+#: likewise;
 #: :attr:`simulator.vehicle.config.VehicleConfig.listen_s`).
 LISTEN_S = WINDOW_TIMEOUT_S
 

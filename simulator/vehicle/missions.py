@@ -356,7 +356,8 @@ class MissionServer:
 def mission_current_message(
     n_items: int, current: int, complete: bool, running: bool, mode: RoverMode
 ) -> mav.MAVLink_mission_current_message:
-    """MISSION_CURRENT for a mission of ``n_items`` (item 0 is home); ``running``: it has been started."""
+    """MISSION_CURRENT for a mission of ``n_items`` (item 0 is home); ``running``: it has been
+    started."""
     if n_items <= 1:
         return mav.MAVLink_mission_current_message(
             0, 65535 if n_items == 0 else 0, mav.MISSION_STATE_NO_MISSION, 0

@@ -28,7 +28,7 @@ RETURN_MODES = (RoverMode.RTL, RoverMode.SMART_RTL)
 MANUAL_MODES = (RoverMode.MANUAL, RoverMode.ACRO, RoverMode.STEERING)
 
 
-class Following(str, enum.Enum):
+class Following(enum.StrEnum):
     """What the follower holds: an oceano path (windows from the GCS), a planned mission, or a
     guided goto's path (DO_REPOSITION and the like, followed in GUIDED)."""
 
@@ -78,7 +78,8 @@ class GnssFix:
 
 @dataclass
 class Whereabouts:
-    """The navigation estimate, the last GNSS fix (None before the first) and home (None until set)."""
+    """The navigation estimate, the last GNSS fix (None before the first) and home (None until
+    set)."""
 
     state: BoatState
     gnss: GnssFix | None = None

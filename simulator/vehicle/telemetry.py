@@ -157,12 +157,14 @@ class TelemetryStreams:
         self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
         self._next_due: dict[object, float] = {}
         self._last_progress_cycle: float | None = None
-        #: ``time_boot_ms`` at ``boot_s`` (ms): an autopilot that had run this long before the simulation
-        #: began (2**32 - 10_000: 10 s before its clock wraps, 49.7 days after it booted).
+        #: ``time_boot_ms`` at ``boot_s`` (ms): an autopilot that had run this long before the
+        #: simulation began (2**32 - 10_000: 10 s before its clock wraps, 49.7 days after it
+        #: booted).
         self.clock_at_boot_ms = 0
 
     def time_boot_ms(self, t_s: float) -> int:
-        """``time_boot_ms`` at ``t_s`` as the wire carries it: uint32 ms, wrapping after 49.7 days."""
+        """``time_boot_ms`` at ``t_s`` as the wire carries it: uint32 ms, wrapping after 49.7
+        days."""
         ms = self.clock_at_boot_ms + max(0, int(round((t_s - self.boot_s) * 1000.0)))
         return ms % UINT32_RANGE
 
@@ -206,12 +208,14 @@ class TelemetryStreams:
         return self._samples
 
     def took(self, n: int) -> None:
-        """The frame going on the air carries the newest ``n`` waiting samples: the older are dropped."""
+        """The frame going on the air carries the newest ``n`` waiting samples: the older are
+        dropped."""
         self.samples_dropped += len(self._samples) - n
         self._samples = []
 
     def status(self) -> tc.Status:
-        """What the telemetry frame says of the boat: its HEARTBEAT's facts and its path progress."""
+        """What the telemetry frame says of the boat: its HEARTBEAT's facts and its path
+        progress."""
         helm = self.helm
         ack = self.path_ack(Result.ACCEPTED)
         path = (
@@ -232,7 +236,8 @@ class TelemetryStreams:
         )
 
     def path_ack(self, result: Result, ev: Frame | None = None) -> PathAck:
-        """PATH_ACK for the oceano path held (all zero when none): to ``ev``'s sender, or the GCS."""
+        """PATH_ACK for the oceano path held (all zero when none): to ``ev``'s sender, or the
+        GCS."""
         prog = self.helm.follower.progress
         held = (
             self.helm.following is Following.PATH
@@ -338,7 +343,8 @@ class TelemetryStreams:
                 tx.queue(self.path_ack(Result.ACCEPTED).to_mavlink(), key="progress")
 
     def join_request(self):
-        """What the boat sends in a join window's minislot: its origin report, else its HEARTBEAT."""
+        """What the boat sends in a join window's minislot: its origin report, else its
+        HEARTBEAT."""
         origin = self.frame.origin
         if not self.frame.from_gcs and not self.config.standard_only:
             return Origin(origin.lat_deg, origin.lon_deg, origin.alt_m).to_mavlink()

@@ -80,7 +80,8 @@ class LinkSchedule:
             self.drop_plan("silence")
 
     def asking(self, now_s: float) -> bool:
-        """Without a plan, whether the boat asks for a slot in join windows (else it sends freely)."""
+        """Without a plan, whether the boat asks for a slot in join windows (else it sends
+        freely)."""
         return (
             self.plan is None
             and self.joining is not None

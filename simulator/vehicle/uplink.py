@@ -1,4 +1,5 @@
-"""The oceano uplink as the boat takes it: origin, path windows, guidance, the link plan, join windows.
+"""The oceano uplink as the boat takes it: origin, path windows, guidance, the link plan, join
+windows.
 
 :class:`OceanoUplink` decodes each of the four oceano uplink messages, checks it against what
 the boat holds and answers it: OCEANO_PATH_WINDOW with a PATH_ACK (ACCEPTED, GAP, UNKNOWN_PATH
@@ -210,7 +211,8 @@ class OceanoUplink:
         self._ack(ev, MSG_LINK_PLAN, plan.plan_id, Result.ACCEPTED)
 
     def _on_join_window(self, ev: Frame, now_s: float) -> None:
-        """Without a slot: ask in one of its minislots (with backoff); the HEARTBEAT is the request."""
+        """Without a slot: ask in one of its minislots (with backoff); the HEARTBEAT is the
+        request."""
         joining = self.schedule.joining
         if ev.sysid != self.config.gcs_sysid or joining is None:
             return
