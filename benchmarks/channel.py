@@ -34,25 +34,25 @@ sys.path.insert(
     0, str(Path(__file__).resolve().parents[1])
 )  # the repository, before benchmarks/gcs.py
 
-from dialect import telemetry_codec as tc  # noqa: E402
-from dialect.budget import ARDUPILOT_STREAM_HZ, LinkParams, realistic_samples, standard_boat  # noqa: E402
-from dialect.codec import SAMPLE_FIELDS  # noqa: E402
-from dialect.messages import SampleBatch, Telemetry  # noqa: E402
-from dialect.stream import Frame, FrameParser  # noqa: E402
-from dialect.units import BYTES_PER_S  # noqa: E402
-from gcs.core import CoreConfig, GcsCore  # noqa: E402
+from dialect import telemetry_codec as tc
+from dialect.budget import ARDUPILOT_STREAM_HZ, LinkParams, realistic_samples, standard_boat
+from dialect.codec import SAMPLE_FIELDS
+from dialect.messages import SampleBatch, Telemetry
+from dialect.stream import Frame, FrameParser
+from dialect.units import BYTES_PER_S
+from gcs.core import CoreConfig, GcsCore
 from gcs.core.linkplan import (
     DEFAULT_STEPS,
     VesselTraffic,
     batch_frame_bytes,
     plan_channel,
     telemetry_frame_bytes,
-)  # noqa: E402
-from gcs.sitl.harness import Harness  # noqa: E402
-from planner import bundled_mission_path, load_mission  # noqa: E402
-from simulator.fleet import SimFleet  # noqa: E402
-from simulator.radio import RadioChannel, RadioParams  # noqa: E402
-from simulator.vehicle.config import VehicleConfig  # noqa: E402
+)
+from gcs.sitl.harness import Harness
+from planner import bundled_mission_path, load_mission
+from simulator.fleet import SimFleet
+from simulator.radio import RadioChannel, RadioParams
+from simulator.vehicle.config import VehicleConfig
 
 BPS = BYTES_PER_S  # 9600 baud 8N1
 USABLE = 0.85 * BPS

@@ -19,14 +19,14 @@ import os
 import sys
 import time
 
-# Run as a script, this file's folder is sys.path[0] and its name would shadow the package.
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+# Run as a script, this file's folder is sys.path[0] and its name would shadow the package: the
+# repository root goes before it.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import numpy as np  # noqa: E402
-from filterpy.kalman import KalmanFilter  # noqa: E402
+import numpy as np
+from filterpy.kalman import KalmanFilter
 
-from estimator import (  # noqa: E402
+from estimator import (
     EstimatorConfig,
     FleetFilter,
     H,
@@ -36,7 +36,7 @@ from estimator import (  # noqa: E402
     predict,
     update,
 )
-from estimator.measurement import sensor_variances  # noqa: E402
+from estimator.measurement import sensor_variances
 
 
 def _best(fn, n, repeat=5):

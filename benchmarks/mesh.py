@@ -25,10 +25,11 @@ import threading
 import time
 from pathlib import Path
 
-# Run as a script, this folder comes first on sys.path, and its gcs.py would hide the gcs package.
-sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+# Run as a script, this folder comes first on sys.path, and its gcs.py would hide the gcs package:
+# the repository goes before it.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from gcs.demo import free_tcp_port  # noqa: E402 (after the path fix above)
+from gcs.demo import free_tcp_port
 
 FLEET = "bench"
 RATE_HZ = 5.0

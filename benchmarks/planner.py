@@ -28,15 +28,13 @@ import sys
 import time
 from pathlib import Path
 
-# This script is called planner.py: drop its own folder from the path so that
-# ``import planner`` finds the package (the repository root), not this file.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-sys.path.insert(0, str(_HERE.parent))
+# This script is called planner.py: put the repository root first on the path so that
+# ``import planner`` finds the package, not this file.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from planner import VehicleLimits, plan_path  # noqa: E402
+from planner import VehicleLimits, plan_path
 
 
 def random_mission(n: int = 100, seed: int = 7) -> np.ndarray:

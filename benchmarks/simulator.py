@@ -13,10 +13,9 @@ import sys
 import time
 from pathlib import Path
 
-# This script is named like the package it measures; drop its own folder from the import
-# path so that ``import simulator`` finds the package, not this file.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+# This script is named like the package it measures; put the repository root first on the
+# import path so that ``import simulator`` finds the package, not this file.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 from scipy.integrate import solve_ivp

@@ -16,17 +16,15 @@ import time
 from pathlib import Path
 
 # This folder holds a planner.py of its own: import the package from the repository root.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-sys.path.insert(0, str(_HERE.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from shapely.geometry import MultiPoint, Point, box  # noqa: E402
+from shapely.geometry import MultiPoint, Point, box
 
-from planner.errors import PlannerError  # noqa: E402
-from planner.limits import VehicleLimits  # noqa: E402
-from planner.survey_alloc import Boat, allocate, equal_split  # noqa: E402
-from planner.survey_area import plan_lines, run_out_m  # noqa: E402
-from planner.survey_io import load_area  # noqa: E402
+from planner.errors import PlannerError
+from planner.limits import VehicleLimits
+from planner.survey_alloc import Boat, allocate, equal_split
+from planner.survey_area import plan_lines, run_out_m
+from planner.survey_io import load_area
 
 MARGIN = run_out_m(VehicleLimits()) + 2.0
 

@@ -33,14 +33,15 @@ import threading
 import time
 from pathlib import Path
 
-# Run as a script, this folder comes first on sys.path, and its gcs.py would hide the gcs package.
-sys.path = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
+# Run as a script, this folder comes first on sys.path, and its gcs.py would hide the gcs package:
+# the repository goes before it.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import aiohttp  # noqa: E402
-import numpy as np  # noqa: E402
+import aiohttp
+import numpy as np
 
-from gcs.bus import BusConfig, FleetBus  # noqa: E402
-from gcs.demo import free_tcp_port  # noqa: E402
+from gcs.bus import BusConfig, FleetBus
+from gcs.demo import free_tcp_port
 
 FLEET = "bench"
 REPO = Path(__file__).resolve().parents[1]
