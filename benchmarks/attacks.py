@@ -1,6 +1,7 @@
 """Hostile input at the trust boundary: parse cost per datagram, and the genuine boats under floods.
 
-    python benchmarks/attacks.py [parse] [flood] [--boats 5] [--before 3] [--during 5] [--after 3] [--only NAME]
+    python benchmarks/attacks.py [parse] [flood] [--boats 5] [--before 3] [--during 5] [--after 3]
+                                 [--only NAME]
 
 ``parse``: microseconds per 65 507-byte datagram (the largest UDP payload) for the shapes that
 cost a MAVLink parser most — random bytes, every byte a start marker (0xFD), a start marker
@@ -157,30 +158,34 @@ def parse_section(repeat: int = 5) -> list[dict]:
                 "unbounded_checks": sum(unbounded(name, data).verifier.counts.values())
                 if v is not None
                 else 0,
-                "ours_us": _best_us(lambda d: ours(name, d), data, repeat),
-                "unbounded_us": _best_us(lambda d: unbounded(name, d), data, 1),
-                "pymavlink_us": _best_us(lambda d: pymavlink(name, d), data, 1),
+                "ours_us": _best_us(lambda d, name=name: ours(name, d), data, repeat),
+                "unbounded_us": _best_us(lambda d, name=name: unbounded(name, d), data, 1),
+                "pymavlink_us": _best_us(lambda d, name=name: pymavlink(name, d), data, 1),
                 "pymavlink_frames": peer_frames,
             }
         )
     print(
         f"parse: one datagram per shape; ours = FrameParser(datagram=True) best of {repeat}, "
-        f"peer = pymavlink {mav.MAVLink.__module__.rsplit('.', 1)[-1]} MAVLink.parse_buffer (robust), one run"
+        f"peer = pymavlink {mav.MAVLink.__module__.rsplit('.', 1)[-1]} "
+        "MAVLink.parse_buffer (robust), one run"
     )
     print(
-        "unbounded = the same parser without its per-datagram bounds (max_rejects, max_frames, max_refused); "
+        "unbounded = the same parser without its per-datagram bounds "
+        "(max_rejects, max_frames, max_refused); "
         "checks = signature checks made (the signed shape: one key, one SHA-256 each)"
     )
     head = (
-        f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'events':>6} {'frames':>6} {'checks':>6} {'unbounded us':>12} "
-        f"{'its checks':>10} {'pymavlink us':>12} {'its frames':>10} {'peer/ours':>9}"
+        f"{'shape':<32} {'bytes':>6} {'ours us':>8} {'events':>6} {'frames':>6} {'checks':>6} "
+        f"{'unbounded us':>12} {'its checks':>10} {'pymavlink us':>12} {'its frames':>10} "
+        f"{'peer/ours':>9}"
     )
     print(head)
     print("-" * len(head))
     for r in rows:
         print(
-            f"{r['shape']:<32} {r['bytes']:6d} {r['ours_us']:8.0f} {r['events']:6d} {r['frames']:6d} "
-            f"{r['checks']:6d} {r['unbounded_us']:12.0f} {r['unbounded_checks']:10d} {r['pymavlink_us']:12.0f} "
+            f"{r['shape']:<32} {r['bytes']:6d} {r['ours_us']:8.0f} {r['events']:6d} "
+            f"{r['frames']:6d} {r['checks']:6d} {r['unbounded_us']:12.0f} "
+            f"{r['unbounded_checks']:10d} {r['pymavlink_us']:12.0f} "
             f"{r['pymavlink_frames']:10d} {r['pymavlink_us'] / r['ours_us']:9.1f}"
         )
     return rows
@@ -192,7 +197,9 @@ import os, socket, sys, time
 kind, rate, seconds, port = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
 sys.path.insert(0, sys.argv[5])
 from benchmarks.attacks import attack_datagrams
-datagrams = attack_datagrams(kind, boats=int(sys.argv[6]), start_s=float(sys.argv[7]), rate=rate, seconds=seconds)
+datagrams = attack_datagrams(
+    kind, boats=int(sys.argv[6]), start_s=float(sys.argv[7]), rate=rate, seconds=seconds
+)
 s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
 dest = ("127.0.0.1", port)
@@ -511,14 +518,15 @@ def flood_section(
     ]
     peer = {r["signed"]: r["rates"] for r in rows if FLOODS[r["attack"]].kind is None}
     print(
-        f"flood: {boats} boats x {RATE_HZ:g} Hz OCEANO_SAMPLE, one datagram each, {before_s:g} s calm, "
-        f"{during_s:g} s flood, {after_s:g} s calm; peer = the same run without attack, signed or not as the "
-        f"attack's; forged = published states the attacker made"
+        f"flood: {boats} boats x {RATE_HZ:g} Hz OCEANO_SAMPLE, one datagram each, "
+        f"{before_s:g} s calm, {during_s:g} s flood, {after_s:g} s calm; "
+        "peer = the same run without attack, signed or not as the attack's; "
+        "forged = published states the attacker made"
     )
     width = max(len(r["attack"]) for r in rows)
     head = (
-        f"{'attack':<{width}} {'signed':>6} {'sent/s':>7} {'before/s':>8} {'during/s':>8} {'after/s':>7} "
-        f"{'during/peer':>11} {'lost b/d/a':>11} {'p99 ms':>7} {'forged':>6}"
+        f"{'attack':<{width}} {'signed':>6} {'sent/s':>7} {'before/s':>8} {'during/s':>8} "
+        f"{'after/s':>7} {'during/peer':>11} {'lost b/d/a':>11} {'p99 ms':>7} {'forged':>6}"
     )
     print(head)
     print("-" * len(head))
@@ -535,17 +543,20 @@ def flood_section(
     for r in rows:
         if r["forged"] or r["foreign_ids"]:
             print(
-                f"  {r['attack']}: states of ids {r['foreign_ids']}, furthest {r['max_off_track_m']:.0f} m off track"
+                f"  {r['attack']}: states of ids {r['foreign_ids']}, "
+                f"furthest {r['max_off_track_m']:.0f} m off track"
             )
     print(
-        f"furthest genuine state from its boat's track: {max(r['max_off_track_m'] for r in rows):.2f} m "
+        "furthest genuine state from its boat's track: "
+        f"{max(r['max_off_track_m'] for r in rows):.2f} m "
         f"(a spoofed one would be ~{SPOOF_OFFSET_M:.0f} m off)"
     )
     ok = all(
         r["during_peer"] >= 0.95 and r["lost"]["after"] == 0 and r["forged"] == 0 for r in rows
     )
     print(
-        f"target (>= 95 % of the peer's rate during every flood, nothing lost after, nothing forged): "
+        "target (>= 95 % of the peer's rate during every flood, nothing lost after, "
+        "nothing forged): "
         f"{'yes' if ok else 'NO'}"
     )
     return rows

@@ -81,22 +81,23 @@ def levers() -> None:
     rows = [
         (
             "today's encoding: SAMPLE_BATCH + HEARTBEAT + PATH_ACK, 10 ms guard",
-            dict(encoding="batch", guard_s=0.01),
+            {"encoding": "batch", "guard_s": 0.01},
         ),
         (
             "+ status folded, residuals, Rice codes (TELEMETRY, full resolution)",
-            dict(steps=tc.FULL_STEPS, guard_s=0.01),
+            {"steps": tc.FULL_STEPS, "guard_s": 0.01},
         ),
-        ("+ steps tied to the noise (sigma/4)", dict(guard_s=0.01)),
-        ("+ guard from the radio's turnaround (5 ms)", dict()),
-        ("  the same, signed", dict(signed=True)),
+        ("+ steps tied to the noise (sigma/4)", {"guard_s": 0.01}),
+        ("+ guard from the radio's turnaround (5 ms)", {}),
+        ("  the same, signed", {"signed": True}),
     ]
     print(f"  {'lever':<72} {'B/boat-cycle':>12} {'boats':>6}")
     for name, kw in rows:
         print(f"  {name:<72} {_per_boat_bytes(**kw):>12.1f} {_boats_1s(**kw):>6d}")
     frame = telemetry_frame_bytes(5, DEFAULT_STEPS)
     print(
-        f"  (frame sizes: SAMPLE_BATCH of 5 {batch_frame_bytes(5)} B, TELEMETRY of 5 full {telemetry_frame_bytes(5, tc.FULL_STEPS)} B, "
+        f"  (frame sizes: SAMPLE_BATCH of 5 {batch_frame_bytes(5)} B, "
+        f"TELEMETRY of 5 full {telemetry_frame_bytes(5, tc.FULL_STEPS)} B, "
         f"at sigma/4 {frame} B; the largest of a realistic run, with a path in the status)"
     )
     samples = realistic_samples(n=400)
@@ -106,7 +107,8 @@ def levers() -> None:
     ideal = 12 + 4 + (floor * 4 + 100) / 8  # one absolute sample (~100 bit) and four at the floor
     std = standard_boat(LinkParams(), ARDUPILOT_STREAM_HZ, "ardupilot_default")
     print(
-        f"  ideal (entropy floor: one absolute sample, four residual samples at {floor:.1f} bit, no status): "
+        "  ideal (entropy floor: one absolute sample, "
+        f"four residual samples at {floor:.1f} bit, no status): "
         f"{ideal:.1f} B/boat-cycle, {int(USABLE // (ideal + 4.8))} boats"
     )
     print(
@@ -115,7 +117,8 @@ def levers() -> None:
     )
     print()
     print(
-        "  the residual section of a 5-sample frame at sigma/4 (bits per sample; fields and time steps)"
+        "  the residual section of a 5-sample frame at sigma/4 "
+        "(bits per sample; fields and time steps)"
     )
     for name, bits in _residual_codings(times, counts).items():
         print(f"  {name:<48} {bits:6.1f}")
@@ -221,12 +224,13 @@ def run_fleet(n: int, seconds: float, seed: int, old: bool, mission) -> dict:
 def fleets(seconds: float, max_boats: int, seed: int) -> None:
     mission = load_mission(bundled_mission_path())
     print(
-        f"2. N boats switched on together, 5 % loss, {seconds:g} simulated s each (figures over the last third;"
-        " join: switch-on to the last boat's slot)"
+        f"2. N boats switched on together, 5 % loss, {seconds:g} simulated s each "
+        "(figures over the last third; join: switch-on to the last boat's slot)"
     )
     head = (
-        f"  {'N':>3} | {'plan':<18} {'Hz/boat':>7} {'age p50':>7} {'p99':>6} {'coll':>5} {'steady':>6} "
-        f"{'join s':>6} {'util':>5} | peer: {'plan':<18} {'Hz/boat':>7} {'p99':>6} {'coll':>5} {'join s':>6}"
+        f"  {'N':>3} | {'plan':<18} {'Hz/boat':>7} {'age p50':>7} {'p99':>6} {'coll':>5} "
+        f"{'steady':>6} {'join s':>6} {'util':>5} | "
+        f"peer: {'plan':<18} {'Hz/boat':>7} {'p99':>6} {'coll':>5} {'join s':>6}"
     )
     print(head)
     t0 = time.perf_counter()
@@ -234,9 +238,11 @@ def fleets(seconds: float, max_boats: int, seed: int) -> None:
         new = run_fleet(n, seconds, seed, False, mission)
         old = run_fleet(n, seconds, seed, True, mission)
         print(
-            f"  {n:>3} | {new['plan']:<18} {new['rate']:>7.2f} {new['age50']:>7.2f} {new['age99']:>6.2f} "
-            f"{new['coll']:>5d} {new['coll_steady']:>6d} {new['join']:>6.1f} {new['util']:>5.0%} | "
-            f"      {old['plan']:<18} {old['rate']:>7.2f} {old['age99']:>6.2f} {old['coll']:>5d} {old['join']:>6.1f}",
+            f"  {n:>3} | {new['plan']:<18} {new['rate']:>7.2f} {new['age50']:>7.2f} "
+            f"{new['age99']:>6.2f} {new['coll']:>5d} {new['coll_steady']:>6d} "
+            f"{new['join']:>6.1f} {new['util']:>5.0%} | "
+            f"      {old['plan']:<18} {old['rate']:>7.2f} {old['age99']:>6.2f} "
+            f"{old['coll']:>5d} {old['join']:>6.1f}",
             flush=True,
         )
     print(f"  ({time.perf_counter() - t0:.0f} s of wall time)")
@@ -250,7 +256,8 @@ def join_trace(n: int, seconds: float, seed: int, mission) -> None:
     h = Harness(core, sim, radio, keep_states=False)
     print(f"\njoin trace: {n} boats switched on together, 5 % loss, seed {seed}")
     print(
-        f"  {'t s':>5} {'slots':>5} {'plan':>4} {'cycle':>5} {'boats with a plan':>17} {'collisions':>10}"
+        f"  {'t s':>5} {'slots':>5} {'plan':>4} {'cycle':>5} {'boats with a plan':>17} "
+        f"{'collisions':>10}"
     )
     joined: dict[int, float] = {}
     last = None
@@ -272,7 +279,8 @@ def join_trace(n: int, seconds: float, seed: int, mission) -> None:
         )
         if row != last:
             print(
-                f"  {h.t_s:5.1f} {row[0]:5d} {row[1]:4d} {row[2]:5.1f} {row[3]:17d} {radio.stats.collisions:10d}"
+                f"  {h.t_s:5.1f} {row[0]:5d} {row[1]:4d} {row[2]:5.1f} {row[3]:17d} "
+                f"{radio.stats.collisions:10d}"
             )
             last = row
     print(f"  join: {max(joined.values()) if len(joined) == n else math.inf:.1f} s")
@@ -291,7 +299,8 @@ def join_runs(n: int, seeds: int, seconds: float, mission, spread_s: float = 0.0
         "(from the first switch-on to the last boat's slot)"
     )
     print(
-        f"  {'seed':>4} {'join s':>6} {'cycles':>6} {'plans':>5} {'for many':>8} {'coll':>4} {'lost':>4} {'out of retries':>14}"
+        f"  {'seed':>4} {'join s':>6} {'cycles':>6} {'plans':>5} {'for many':>8} {'coll':>4} "
+        f"{'lost':>4} {'out of retries':>14}"
     )
     times: list[float] = []
     for seed in range(1, seeds + 1):
@@ -303,7 +312,7 @@ def join_runs(n: int, seeds: int, seconds: float, mission, spread_s: float = 0.0
         radio = RadioChannel(RadioParams(loss_p=0.05), seed=seed)
         h = Harness(core, sim, radio, keep_states=False)
         warnings: list[str] = []
-        h.on_action = lambda a, t: (
+        h.on_action = lambda a, t, warnings=warnings: (
             warnings.append(a.text) if isinstance(a, Notice) and a.level != "info" else None
         )
         joined: dict[int, float] = {}
@@ -326,7 +335,8 @@ def join_runs(n: int, seeds: int, seconds: float, mission, spread_s: float = 0.0
         )
     a = np.array(times)
     print(
-        f"  join p50 {np.median(a):.1f} s, max {a.max():.1f} s; within 5 cycles in {int((a <= 5.0).sum())} of {seeds}"
+        f"  join p50 {np.median(a):.1f} s, max {a.max():.1f} s; "
+        f"within 5 cycles in {int((a <= 5.0).sum())} of {seeds}"
     )
 
 

@@ -4,14 +4,15 @@
 
 State DB: ``--writes`` saves of 3 vessels, each a new ``--points`` path (a replan) every third
 write and the progress of the others, as a long run with many replans does. Two stores side by
-side: ``checkpointed`` (:class:`gcs.records.store.Store` as the GCS runs it: the WAL folded and truncated
-past 1 MiB) against the peer ``sqlite-auto`` (the same store with the checkpoint past 2^62
-bytes: SQLite's own passive checkpoint every 1000 pages and ``journal_size_limit``, as before
-issue 30). Printed: the largest WAL seen after a write, the file at the end, the seconds a write.
+side: ``checkpointed`` (:class:`gcs.records.store.Store` as the GCS runs it: the WAL folded and
+truncated past 1 MiB) against the peer ``sqlite-auto`` (the same store with the checkpoint past
+2^62 bytes: SQLite's own passive checkpoint every 1000 pages and ``journal_size_limit``, as
+before issue 30). Printed: the largest WAL seen after a write, the file at the end, the seconds a
+write.
 
-Tlog: ``--records`` records written by :class:`gcs.records.tlog.TlogWriter` rotated every 1 MB against
-one file: the files made and the microseconds a record (the rotation's cost is one ``open`` and
-two index lines a file).
+Tlog: ``--records`` records written by :class:`gcs.records.tlog.TlogWriter` rotated every 1 MB
+against one file: the files made and the microseconds a record (the rotation's cost is one
+``open`` and two index lines a file).
 """
 
 from __future__ import annotations
@@ -93,19 +94,22 @@ def main() -> None:
     ap.add_argument("--records", type=int, default=200_000)
     args = ap.parse_args()
     print(
-        f"state DB: {args.writes} writes of 3 vessels, {args.points}-point paths ({args.points * 24 / 1e3:.0f} kB)"
+        f"state DB: {args.writes} writes of 3 vessels, "
+        f"{args.points}-point paths ({args.points * 24 / 1e3:.0f} kB)"
     )
     runs = {}
     for name, limit in (("checkpointed", WAL_MAX_BYTES), ("sqlite-auto", 1 << 62)):
         with tempfile.TemporaryDirectory() as d:
             runs[name] = r = _store_run(Path(d), args.writes, args.points, limit)
         print(
-            f"  {name:13s} WAL peak {r['wal_peak_bytes'] / 1e6:6.2f} MB  file {r['db_bytes'] / 1e6:5.2f} MB  "
+            f"  {name:13s} WAL peak {r['wal_peak_bytes'] / 1e6:6.2f} MB  "
+            f"file {r['db_bytes'] / 1e6:5.2f} MB  "
             f"{r['checkpoints']:4d} checkpoints  {r['per_write_s'] * 1e3:6.2f} ms a write"
         )
     a, b = runs["checkpointed"], runs["sqlite-auto"]
     print(
-        f"  ratio checkpointed/sqlite-auto: WAL peak {a['wal_peak_bytes'] / b['wal_peak_bytes']:.2f}, "
+        "  ratio checkpointed/sqlite-auto: "
+        f"WAL peak {a['wal_peak_bytes'] / b['wal_peak_bytes']:.2f}, "
         f"time a write {a['per_write_s'] / b['per_write_s']:.2f}"
     )
     print(f"tlog: {args.records} records")

@@ -84,10 +84,12 @@ def per_vessel():
     print("per-vessel predict+update latency (µs)")
     print(f"  filterpy KalmanFilter          {t_fp * 1e6:8.1f}")
     print(
-        f"  estimator predict+update       {t_ours * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_ours:5.2f}"
+        f"  estimator predict+update       {t_ours * 1e6:8.1f}   "
+        f"ratio filterpy/ours {t_fp / t_ours:5.2f}"
     )
     print(
-        f"  estimator VesselFilter.step    {t_step * 1e6:8.1f}   ratio filterpy/ours {t_fp / t_step:5.2f}"
+        f"  estimator VesselFilter.step    {t_step * 1e6:8.1f}   "
+        f"ratio filterpy/ours {t_fp / t_step:5.2f}"
         "  (full pipeline, ms timestamps)"
     )
     return t_fp
@@ -115,11 +117,23 @@ def _fleet_rate(cfg, backend, N, rng):
     return N / _best(go, steps, repeat=3)
 
 
+def _filterpy_loop(kfs, zc):
+    """One predict+update of each of the filterpy filters ``kfs`` on its measurement in ``zc``."""
+
+    def loop():
+        for kf, zz in zip(kfs, zc):
+            kf.predict()
+            kf.update(zz)
+
+    return loop
+
+
 def fleet(t_fp):
     cfg = EstimatorConfig()
     print("fleet throughput (vessel-updates/s)")
     print(
-        f"  {'N':>6}  {'numba':>10}  {'numpy':>10}  {'filterpy loop':>13}  {'numba/fp':>8}  {'numpy/fp':>8}"
+        f"  {'N':>6}  {'numba':>10}  {'numpy':>10}  {'filterpy loop':>13}  "
+        f"{'numba/fp':>8}  {'numpy/fp':>8}"
     )
     for N in (1, 10, 100, 1000, 10000):
         rates = {be: _fleet_rate(cfg, be, N, np.random.default_rng(1)) for be in _BACKENDS}
@@ -134,13 +148,7 @@ def fleet(t_fp):
                 kf.F, kf.Q, kf.H, kf.R, kf.P = F, Q, H.copy(), R, np.eye(9)
                 kfs.append(kf)
             zc = [zz[:, None] for zz in z]
-
-            def loop():
-                for kf, zz in zip(kfs, zc):
-                    kf.predict()
-                    kf.update(zz)
-
-            theirs = N / _best(loop, max(3, 2000 // N), repeat=3)
+            theirs = N / _best(_filterpy_loop(kfs, zc), max(3, 2000 // N), repeat=3)
             note = ""
         else:
             theirs = 1.0 / t_fp
@@ -157,24 +165,29 @@ def single_sample():
     N = 1000
     print("FleetFilter.step with one sample (B = 1) in a fleet of 1000 (µs)")
     for backend in _BACKENDS:
-        rng = np.random.default_rng(2)
-        ff = FleetFilter(cfg, capacity=N, backend=backend)
-        for _ in range(N):
-            ff.add(np.zeros(9), np.eye(9) * 0.1, 0.0)
-        n = 4000
-        who = rng.integers(0, N, n)
-        z = rng.normal(size=(n, 1, 8)) * np.sqrt(sensor_variances(cfg.noise))
-        valid = np.ones((1, 8), dtype=bool)
-        t = np.zeros(N)
-        k = iter(range(10**9))
+        print(f"  {backend:<6} {_single_sample_s(cfg, backend, N) * 1e6:8.1f}")
 
-        def one():
-            j = next(k) % n
-            i = who[j]
-            t[i] += 0.2
-            ff.step(np.array([i]), t[i : i + 1], z[j], valid)
 
-        print(f"  {backend:<6} {_best(one, n, repeat=5) * 1e6:8.1f}")
+def _single_sample_s(cfg, backend, N):
+    """Seconds of one ``FleetFilter.step`` with one sample (best of 5), a random vessel of N."""
+    rng = np.random.default_rng(2)
+    ff = FleetFilter(cfg, capacity=N, backend=backend)
+    for _ in range(N):
+        ff.add(np.zeros(9), np.eye(9) * 0.1, 0.0)
+    n = 4000
+    who = rng.integers(0, N, n)
+    z = rng.normal(size=(n, 1, 8)) * np.sqrt(sensor_variances(cfg.noise))
+    valid = np.ones((1, 8), dtype=bool)
+    t = np.zeros(N)
+    k = iter(range(10**9))
+
+    def one():
+        j = next(k) % n
+        i = who[j]
+        t[i] += 0.2
+        ff.step(np.array([i]), t[i : i + 1], z[j], valid)
+
+    return _best(one, n, repeat=5)
 
 
 if __name__ == "__main__":

@@ -159,7 +159,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     peer = rows[0]
     print(
-        f"link faults, {args.boats} boats, {'Limfjord survey' if args.limfjord else 'route ' + str(ROUTE)}, "
+        f"link faults, {args.boats} boats, "
+        f"{'Limfjord survey' if args.limfjord else 'route ' + str(ROUTE)}, "
         f"seed {args.seed}; peer = the clean link"
     )
     head = (

@@ -60,13 +60,15 @@ def main() -> None:
     items = list(cases(args.cases, seed=args.seed))
     dt, found, errors, unaccounted = run_oceano(items)
     print(
-        f"oceano FrameParser: {args.cases} cases in {dt:.1f} s ({args.cases / dt:,.0f}/s), exceptions {errors}, "
+        f"oceano FrameParser: {args.cases} cases in {dt:.1f} s ({args.cases / dt:,.0f}/s), "
+        f"exceptions {errors}, "
         f"bytes unaccounted {unaccounted}, intact frames recovered {found}/{args.cases} "
         f"({found / args.cases:.2%})"
     )
     dt2, found2, errors2 = run_pymavlink(items)
     print(
-        f"pymavlink parse_buffer (robust): {dt2:.1f} s ({args.cases / dt2:,.0f}/s), exceptions {errors2}, "
+        f"pymavlink parse_buffer (robust): {dt2:.1f} s ({args.cases / dt2:,.0f}/s), "
+        f"exceptions {errors2}, "
         f"intact frames recovered {found2}/{args.cases} ({found2 / args.cases:.2%})"
     )
     print(

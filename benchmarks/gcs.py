@@ -139,12 +139,14 @@ def main() -> None:
     lat = np.array(latencies) * 1000
     sent_at = np.array(sent_at)
     print(
-        f"load: {args.vessels} vessels on {networks} networks x {args.rate:g} Hz in batches of {args.batch} over UDP "
-        f"for {args.seconds:g} s (one datagram per vessel per batch, slots spread over the cycle)"
+        f"load: {args.vessels} vessels on {networks} networks x {args.rate:g} Hz "
+        f"in batches of {args.batch} over UDP for {args.seconds:g} s "
+        "(one datagram per vessel per batch, slots spread over the cycle)"
     )
     print(
         f"samples sent {sent_samples}, states received over Zenoh {received}, "
-        f"lost {max(0, sent_samples - received)} ({max(0, sent_samples - received) / sent_samples:.2%})"
+        f"lost {max(0, sent_samples - received)} "
+        f"({max(0, sent_samples - received) / sent_samples:.2%})"
     )
     if lat.size:
         print(
@@ -168,7 +170,8 @@ def main() -> None:
     span = args.seconds + 2.5
     print(
         f"GCS CPU: {cpu:.1f} s over {span:.1f} s = {cpu / span:.0%} of one core "
-        f"(the Python thread {main_cpu / span:.0%}, zenoh's threads {(cpu - main_cpu) / span:.0%}); "
+        f"(the Python thread {main_cpu / span:.0%}, "
+        f"zenoh's threads {(cpu - main_cpu) / span:.0%}); "
         f"load generator {gen_cpu / args.seconds:.0%}, subscriber {sub_cpu / span:.0%} of one core"
     )
 

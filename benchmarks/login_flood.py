@@ -149,7 +149,8 @@ def main() -> None:
     print(
         f"gate / zenoh: wrong passwords checked {g['reached_zenoh']}/{z['reached_zenoh']} "
         f"= {g['reached_zenoh'] / z['reached_zenoh']:.3f}; get round trip (median) "
-        f"{g['get_ms_median'] / z['get_ms_median']:.2f}x, p99 {g['get_ms_p99'] / z['get_ms_p99']:.2f}x; "
+        f"{g['get_ms_median'] / z['get_ms_median']:.2f}x, "
+        f"p99 {g['get_ms_p99'] / z['get_ms_p99']:.2f}x; "
         f"puts delivered {g['delivered'] / z['delivered']:.3f}x"
     )
 

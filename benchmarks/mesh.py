@@ -70,7 +70,8 @@ def _state(vid: int, network: int, n: int) -> dict:
 def _gcs(
     index: int, networks: int, vessels: int, listen: str | None, connect: str | None, seconds: float
 ) -> None:
-    """A GCS process's bus: claims its networks, then puts ``vessels`` states at 5 Hz for ``seconds``."""
+    """A GCS process's bus: claims its networks, then puts ``vessels`` states at 5 Hz for
+    ``seconds``."""
     from gcs.bus import BusConfig, FleetBus
     from gcs.mesh import MeshRole, MeshShell
 
@@ -182,7 +183,8 @@ def _say(proc: subprocess.Popen, word: str) -> None:
 
 
 def run(processes: int, vessels: int, seconds: float) -> dict:
-    """One setup: ``processes`` GCS processes sharing ``vessels`` (250 per network) for ``seconds``."""
+    """One setup: ``processes`` GCS processes sharing ``vessels`` (250 per network) for
+    ``seconds``."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     per = vessels // processes
     networks = max(1, per // 250)
@@ -268,16 +270,20 @@ def main() -> None:
     single = run(1, 1000, args.seconds)
     print(f"{1000} vessels at {RATE_HZ:g} Hz for {args.seconds:g} s, one subscriber process:")
     print(
-        "setup            puts   delivered  p50 ms  p99 ms  owners  GCS CPU % (each)        subscriber CPU %"
+        "setup            puts   delivered  p50 ms  p99 ms  owners  "
+        "GCS CPU % (each)        subscriber CPU %"
     )
     for name, r in (("4 GCS x 250", mesh), ("1 GCS x 1000", single)):
         print(
-            f"{name:<14} {r['puts']:>6}   {r['delivered']:9.4f}  {r['p50_ms']:6.2f}  {r['p99_ms']:6.1f}  "
-            f"{r['owners']:>6}  {', '.join(f'{c:.1f}' for c in r['gcs_cpu_pct']):<22}  {r['subscriber_cpu_pct']:.1f}"
+            f"{name:<14} {r['puts']:>6}   {r['delivered']:9.4f}  {r['p50_ms']:6.2f}  "
+            f"{r['p99_ms']:6.1f}  {r['owners']:>6}  "
+            f"{', '.join(f'{c:.1f}' for c in r['gcs_cpu_pct']):<22}  "
+            f"{r['subscriber_cpu_pct']:.1f}"
         )
     print(
         f"mesh / single: delivered {mesh['delivered'] / single['delivered']:.3f}, "
-        f"p50 {mesh['p50_ms'] / single['p50_ms']:.2f}, p99 {mesh['p99_ms'] / single['p99_ms']:.2f}, "
+        f"p50 {mesh['p50_ms'] / single['p50_ms']:.2f}, "
+        f"p99 {mesh['p99_ms'] / single['p99_ms']:.2f}, "
         f"largest GCS CPU {max(mesh['gcs_cpu_pct']) / max(single['gcs_cpu_pct']):.2f}, "
         f"total GCS CPU {sum(mesh['gcs_cpu_pct']) / sum(single['gcs_cpu_pct']):.2f}"
     )

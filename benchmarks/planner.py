@@ -143,7 +143,7 @@ def peer_path(path, wp, ds, method, radius):
             length += c.length
         else:
             total, pieces = dubins_csc(a, th_in, e, th_out, radius)
-            (x, y, th, kk), end = sample_pieces(a, th_in, pieces, ds)
+            (_, _, _, kk), end = sample_pieces(a, th_in, pieces, ds)
             worst_end = max(
                 worst_end,
                 math.hypot(end[0] - e[0], end[1] - e[1]),
@@ -192,7 +192,10 @@ def main(runs: int = 30) -> None:
         f"sigma*ds {lim.sharpness_1pm2() * ds:.4f} 1/m, lowered turns "
         f"{sum(t.speed_lowered for t in exact.turns)}"
     )
-    hdr = f"{'method':<22}{'max |dk| (1/m)':>16}{'max |k| (1/m)':>15}{'length (m)':>13}{'time median (ms)':>18}{'min (ms)':>10}"
+    hdr = (
+        f"{'method':<22}{'max |dk| (1/m)':>16}{'max |k| (1/m)':>15}{'length (m)':>13}"
+        f"{'time median (ms)':>18}{'min (ms)':>10}"
+    )
     print(hdr)
     rows = [
         (
@@ -219,8 +222,10 @@ def main(runs: int = 30) -> None:
     dev = max(t.hermite_deviation_m for t in herm.turns if t.hermite_deviation_m is not None)
     print(f"hermite fit: largest deviation from the exact curve {dev * 100:.2f} cm")
     print(
-        f"ratios: time oceano/pyclothoids {t_exact[0] / t_pc[0]:.2f}, oceano/dubins {t_exact[0] / t_db[0]:.2f}; "
-        f"max curvature jump pyclothoids/oceano {rows[2][1] / rows[0][1]:.1f}, dubins/oceano {rows[3][1] / rows[0][1]:.1f}"
+        f"ratios: time oceano/pyclothoids {t_exact[0] / t_pc[0]:.2f}, "
+        f"oceano/dubins {t_exact[0] / t_db[0]:.2f}; "
+        f"max curvature jump pyclothoids/oceano {rows[2][1] / rows[0][1]:.1f}, "
+        f"dubins/oceano {rows[3][1] / rows[0][1]:.1f}"
     )
     budget = 20.0
     print(

@@ -1,4 +1,5 @@
-"""A GCS killed mid-mission and restarted: what the channel does after, restored plan against cold start.
+"""A GCS killed mid-mission and restarted: what the channel does after, restored plan against
+cold start.
 
     python benchmarks/restart.py [--boats 4] [--gap 3] [--seeds 1 2 3] [--after 60]
 
@@ -136,8 +137,8 @@ def main() -> None:
             r = _run(seed, args.boats, args.gap, args.after, how == "restored")
             print(
                 f"  seed {seed} {how:>8}: {r['collisions']:4d} collisions, {r['lost']:2d} lost, "
-                f"{r['plans_sent']:3d} link plans sent, {r['slots_dropped']:2d} slots dropped, first beacon "
-                f"{r['first_beacon_s']} s, back to plan in {r['back_cycles']} cycles, "
+                f"{r['plans_sent']:3d} link plans sent, {r['slots_dropped']:2d} slots dropped, "
+                f"first beacon {r['first_beacon_s']} s, back to plan in {r['back_cycles']} cycles, "
                 f"{r['advanced']} sub-waypoints advanced"
             )
             for key in ("collisions", "lost", "plans_sent", "slots_dropped", "advanced"):
@@ -146,7 +147,8 @@ def main() -> None:
     print(f"total restored: {a}")
     print(f"total cold:     {b}")
     print(
-        f"cold / restored: collisions {b['collisions']}/{a['collisions']}, lost {b['lost']}/{a['lost']}, "
+        f"cold / restored: collisions {b['collisions']}/{a['collisions']}, "
+        f"lost {b['lost']}/{a['lost']}, "
         f"missions advanced x{a['advanced'] / max(1, b['advanced']):.2f} when restored"
     )
 

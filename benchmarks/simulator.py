@@ -65,7 +65,7 @@ def physics_speeds(n_boats: int, sim_s: float) -> tuple[float, float]:
         for i in range(n_boats):
             u = U[k, i]
             sol = solve_ivp(
-                lambda tt, xx: f(tt, xx, u, params),
+                lambda tt, xx, u=u: f(tt, xx, u, params),
                 (k * 0.2, k * 0.2 + 0.2),
                 x[i],
                 rtol=1e-6,
@@ -82,7 +82,8 @@ def main() -> None:
     print("full loop (physics + sensors + navigation + guidance + LQR + log):")
     print(f"  1 boat   : {one:8.1f} x real time  (target >= 50), cross-track RMS {rms:.2f} m")
     print(
-        f"  20 boats : {twenty:8.1f} x real time  (target >= 5), {20 * twenty:.0f} boat-seconds per s"
+        f"  20 boats : {twenty:8.1f} x real time  (target >= 5), "
+        f"{20 * twenty:.0f} boat-seconds per s"
     )
     print(
         "physics only, same model f, inputs held per 0.2 s; peer: scipy.integrate.solve_ivp "
@@ -91,7 +92,8 @@ def main() -> None:
     for n, sim_s in ((1, 200.0), (20, 50.0)):
         ours, peer = physics_speeds(n, sim_s)
         print(
-            f"  {n:2d} boat(s): ours {ours:9.1f} x, solve_ivp {peer:7.1f} x, ratio {ours / peer:6.1f}"
+            f"  {n:2d} boat(s): ours {ours:9.1f} x, solve_ivp {peer:7.1f} x, "
+            f"ratio {ours / peer:6.1f}"
         )
 
 

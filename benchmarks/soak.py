@@ -1,8 +1,10 @@
-"""Soak: the GCS under a fleet's load for a long run; resident sizes, file sizes and latency over it.
+"""Soak: the GCS under a fleet's load for a long run; resident sizes, file sizes and latency over
+it.
 
-    python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30] [--warmup-minutes 10]
-                              [--every-s 10] [--bound-mb 1.0] [--no-files]
-    python benchmarks/soak.py --demo [--boats 12] [--speed 100] [--sim-hours 24] [--warmup-sim-hours 2]
+    python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30]
+                              [--warmup-minutes 10] [--every-s 10] [--bound-mb 1.0] [--no-files]
+    python benchmarks/soak.py --demo [--boats 12] [--speed 100] [--sim-hours 24]
+                              [--warmup-sim-hours 2]
 
 With ``--demo`` it is the demo soak instead (:mod:`soak_demo`): ``oceano demo``'s boats, radio and
 GCS sped up over a simulated day, missions assigned again as they finish, every process sampled.
@@ -48,15 +50,18 @@ from fleet_load import EPOCH_S, PER_NETWORK, batch, rss_mb, start_gcs, stop
 from dialect.stream import Encoder
 from gcs.vessel_id import vessel_id
 
-# A batch's last sample is at its planned send time: t_ms = EPOCH + cycle * batch_ms + phase(vessel),
-# so the subscriber knows it by its phase and its latency by the plan, with no table of sends.
+# A batch's last sample is at its planned send time:
+# t_ms = EPOCH + cycle * batch_ms + phase(vessel), so the subscriber knows it by its phase and its
+# latency by the plan, with no table of sends.
 SUBSCRIBER = """
 import json, signal, sys, threading, time, zenoh
 import numpy as np
 from gcs.bus import BusConfig
 zport, out_path, plan_path = sys.argv[1:4]
 plan = json.load(open(plan_path))
-start, epoch_ms, batch_ms, window_s = plan["start_wall_s"], plan["epoch_ms"], plan["batch_ms"], plan["window_s"]
+start, epoch_ms, batch_ms, window_s = (
+    plan["start_wall_s"], plan["epoch_ms"], plan["batch_ms"], plan["window_s"]
+)
 phase = {int(k): v for k, v in plan["phase_ms"].items()}
 out, lock = open(out_path, "w"), threading.Lock()
 window = {"k": 0, "states": 0, "lat": [], "gcs": []}
@@ -120,9 +125,10 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=5.0, help="samples per second per vessel")
     ap.add_argument("--batch", type=int, default=5)
     ap.add_argument("--minutes", type=float, default=30.0)
-    # 10 min: at 1 000 vessels the GCS's resident size steps up for ~10 min after the fleet is found (the
-    # zenoh and numpy libraries' code paged in, RssFile; glibc's main arena settling, RssAnon), then is
-    # flat; a slope from 3 or 5 min on measured that bend (benchmarks/README.md, "A season at sea").
+    # 10 min: at 1 000 vessels the GCS's resident size steps up for ~10 min after the fleet is
+    # found (the zenoh and numpy libraries' code paged in, RssFile; glibc's main arena settling,
+    # RssAnon), then is flat; a slope from 3 or 5 min on measured that bend (benchmarks/README.md,
+    # "A season at sea").
     ap.add_argument("--warmup-minutes", type=float, default=10.0, help="left out of the slope")
     ap.add_argument(
         "--every-s", type=float, default=10.0, help="resident sizes sampled this often (s)"
@@ -187,7 +193,8 @@ def main() -> None:
     sub_out, plan_file = folder / "subscriber.jsonl", folder / "plan.json"
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 22)
-    # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB, the GCS's anonymous and file-backed MB)
+    # (s since start, GCS, subscriber, this process MB, state DB, WAL, tlog MB, the GCS's
+    # anonymous and file-backed MB)
     samples: list[tuple] = []
     lateness: dict[int, float] = {}  # minute -> p99 of the generator's sends behind plan (ms)
     behind: list[float] = []  # this minute's (s)
@@ -269,11 +276,13 @@ def main() -> None:
     gcs_slope = _slope(*_after_warmup(np.array(samples), args.warmup_minutes, 1))[0]
     if not gcs_slope <= args.bound_mb:
         print(
-            f"FAIL: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min (bound {args.bound_mb:g})"
+            f"FAIL: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min "
+            f"(bound {args.bound_mb:g})"
         )
         sys.exit(1)
     print(
-        f"ok: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min after the warm-up (bound {args.bound_mb:g})"
+        f"ok: the GCS's resident size grows {gcs_slope:.2f} MB per 10 min after the warm-up "
+        f"(bound {args.bound_mb:g})"
     )
 
 
@@ -285,7 +294,8 @@ def _after_warmup(s: np.ndarray, warmup_min: float, col: int) -> tuple[np.ndarra
 def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], sent: int) -> None:
     print(
         f"load: {args.vessels} vessels x {args.rate:g} Hz in batches of {args.batch} over UDP for "
-        f"{args.minutes:g} min ({'no tlog, no state DB' if args.no_files else 'tlog and state DB on'}); "
+        f"{args.minutes:g} min "
+        f"({'no tlog, no state DB' if args.no_files else 'tlog and state DB on'}); "
         f"warm-up {args.warmup_minutes:g} min; samples sent {sent}, states received "
         f"{sum(r['states'] for r in rows)}"
     )
@@ -303,13 +313,15 @@ def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], s
     ):
         slope, spread = _slope(*_after_warmup(s, args.warmup_minutes, col))
         print(
-            f"resident size of the {name}: {s[0, col]:.1f} MB at the start, {s[-1, col]:.1f} MB at the end; "
+            f"resident size of the {name}: {s[0, col]:.1f} MB at the start, "
+            f"{s[-1, col]:.1f} MB at the end; "
             f"after the warm-up {slope:+.2f} MB per 10 min (residuals' spread {spread:.2f} MB)"
         )
     span_min = (s[-1, 0] - s[0, 0]) / 60
     for name, col in (("state DB", 4), ("WAL", 5), ("tlog", 6)):
         print(
-            f"{name}: {s[0, col]:.2f} -> {s[-1, col]:.2f} MB ({(s[-1, col] - s[0, col]) / max(span_min, 1e-9):.2f} MB/min)"
+            f"{name}: {s[0, col]:.2f} -> {s[-1, col]:.2f} MB "
+            f"({(s[-1, col] - s[0, col]) / max(span_min, 1e-9):.2f} MB/min)"
         )
     full = [
         r for r in rows if r.get("n") and (r["window"] + 1) * 60 <= args.minutes * 60
@@ -317,7 +329,8 @@ def _report(args, s: np.ndarray, rows: list[dict], lateness: dict[int, float], s
     if len(full) >= 2:
         first, last = full[0], full[-1]
         print(
-            f"latency planned send -> subscriber, p99: first minute {first['p99_ms']:.1f} ms (n={first['n']}), "
+            "latency planned send -> subscriber, p99: "
+            f"first minute {first['p99_ms']:.1f} ms (n={first['n']}), "
             f"last full minute {last['p99_ms']:.1f} ms (n={last['n']}); in the GCS (-> put) "
             f"{first['gcs_p99_ms']:.1f} / {last['gcs_p99_ms']:.1f} ms"
         )

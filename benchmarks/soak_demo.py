@@ -5,8 +5,9 @@
 run by design), the tlog rotated and the state DB on, for ``--sim-hours`` simulated hours at
 ``--speed`` times the wall clock. Every ``--every-s`` wall seconds it samples the resident size of
 every process the demo started (the GCS, the radio relay, the boats, the console) and of itself,
-and the sizes of the state DB, its WAL, the tlog files and the states file; every ``--status-every-s``
-it asks the GCS for its ``status`` (each vessel's sample age p99: a sample's age when fused).
+and the sizes of the state DB, its WAL, the tlog files and the states file; every
+``--status-every-s`` it asks the GCS for its ``status`` (each vessel's sample age p99: a sample's
+age when fused).
 
 It reports each process's slope after the warm-up (``--warmup-sim-hours``), in MB per simulated
 24 h and per wall 10 min (a least-squares line, with the residuals' spread), the files' growth per
@@ -32,7 +33,8 @@ NAMES = ("gcs", "link", "sim", "console", "web")
 
 
 def children() -> dict[str, int]:
-    """This process's children that run ``gcs.cli``, by subcommand (numbered when there are several)."""
+    """This process's children that run ``gcs.cli``, by subcommand (numbered when there are
+    several)."""
     me, found = os.getpid(), {}
     for entry in os.scandir("/proc"):
         if not entry.name.isdigit():
@@ -182,9 +184,11 @@ def _report(args, cfg, sampler: Sampler, summary: dict, wall_s: float, kept: dic
     wall = np.array([r["wall_s"] for r in rows])
     ran_h = summary.get("simulated_s", sim[-1] if sim.size else 0) / 3600
     print(
-        f"load: oceano demo, {cfg.boats} boats at --speed {cfg.speed:g} for {args.sim_hours:g} simulated h "
-        f"(ran {ran_h:.2f} h in {wall_s / 60:.1f} wall min: {ran_h * 3600 / max(wall_s, 1e-9):.1f}x); missions "
-        f"assigned again as each boat finished; tlog rotated at {cfg.tlog_rotate_mb:g} MB, state DB on; warm-up "
+        f"load: oceano demo, {cfg.boats} boats at --speed {cfg.speed:g} "
+        f"for {args.sim_hours:g} simulated h "
+        f"(ran {ran_h:.2f} h in {wall_s / 60:.1f} wall min: "
+        f"{ran_h * 3600 / max(wall_s, 1e-9):.1f}x); missions assigned again as each boat finished; "
+        f"tlog rotated at {cfg.tlog_rotate_mb:g} MB, state DB on; warm-up "
         f"{args.warmup_sim_hours:g} simulated h; ended: {summary.get('ended')}"
     )
     names = list(dict.fromkeys(n for r in rows for n in r["rss"]))
@@ -217,14 +221,16 @@ def _report(args, cfg, sampler: Sampler, summary: dict, wall_s: float, kept: dic
         if n == "gcs":
             gcs_per_10min = per_10min
         print(
-            f"resident size of {n}: {mb[np.isfinite(mb)][0]:.1f} -> {mb[np.isfinite(mb)][-1]:.1f} MB; after the "
+            f"resident size of {n}: "
+            f"{mb[np.isfinite(mb)][0]:.1f} -> {mb[np.isfinite(mb)][-1]:.1f} MB; after the "
             f"warm-up {per_day:+.2f} MB per simulated 24 h, {per_10min:+.2f} MB per wall 10 min "
             f"(residuals' spread {spread:.2f} MB)"
         )
     for k in rows[0]["files"]:
         v = np.array([r["files"][k] for r in rows])
         print(
-            f"{k}: {v[0]:.2f} -> {v[-1]:.2f} MB ({(v[-1] - v[0]) / max((sim[-1] - sim[0]) / 3600, 1e-9):.2f} "
+            f"{k}: {v[0]:.2f} -> {v[-1]:.2f} MB "
+            f"({(v[-1] - v[0]) / max((sim[-1] - sim[0]) / 3600, 1e-9):.2f} "
             f"MB per simulated h)"
         )
     print(f"tlog files at the end: {kept['tlog files']}; states file lines: {kept['states lines']}")
@@ -236,15 +242,17 @@ def _report(args, cfg, sampler: Sampler, summary: dict, wall_s: float, kept: dic
     if ages.size:
         print(
             f"sample age p99 when fused (the fleet's median, simulated s): first hour "
-            f"{np.median(first[:, 1]):.2f} (n={len(first)}), last hour {np.median(last[:, 1]):.2f} (n={len(last)})"
+            f"{np.median(first[:, 1]):.2f} (n={len(first)}), "
+            f"last hour {np.median(last[:, 1]):.2f} (n={len(last)})"
         )
     if not gcs_per_10min <= args.bound_mb:
         print(
-            f"FAIL: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min (bound {args.bound_mb:g})"
+            f"FAIL: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min "
+            f"(bound {args.bound_mb:g})"
         )
         return 1
     print(
-        f"ok: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min after the warm-up "
-        f"(bound {args.bound_mb:g})"
+        f"ok: the GCS's resident size grows {gcs_per_10min:.2f} MB per wall 10 min "
+        f"after the warm-up (bound {args.bound_mb:g})"
     )
     return 0

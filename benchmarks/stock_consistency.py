@@ -78,7 +78,8 @@ def tune(seeds: range, duration_s: float) -> None:
     )
     print(
         f"  sigma per axis (RMS over runs) {np.sqrt(np.mean(np.square(sig))):.3f} m "
-        f"(runs {min(sig):.3f}..{max(sig):.3f}); correlation time (median) {np.nanmedian(tau):.1f} s "
+        f"(runs {min(sig):.3f}..{max(sig):.3f}); "
+        f"correlation time (median) {np.nanmedian(tau):.1f} s "
         f"(runs {np.nanmin(tau):.1f}..{np.nanmax(tau):.1f})"
     )
 
@@ -95,20 +96,21 @@ def main(runs: int = 20, duration_s: float = 300.0, seed: int = 0) -> None:
     rows.append(("oceano", "raw sensors", consistency([fuse(r) for r in oceano])))
     lo, hi = rows[0][2]["band"]
     print(
-        f"{runs} seeded runs of {duration_s:g} s (seeds {seeds.start}..{seeds.stop - 1}), 5 % loss; "
-        f"stock boat at the GCS's rates (GLOBAL_POSITION_INT 2 Hz, GPS_RAW_INT 0.5 Hz)"
+        f"{runs} seeded runs of {duration_s:g} s (seeds {seeds.start}..{seeds.stop - 1}), "
+        "5 % loss; stock boat at the GCS's rates (GLOBAL_POSITION_INT 2 Hz, GPS_RAW_INT 0.5 Hz)"
     )
     print(f"2-D NEES 95 % band for {runs} runs: {lo:.2f}..{hi:.2f} (expectation 2)")
     print(
-        f"{'boat':7} {'model':12} {'RMSE m':>7} {'RMS|e|/RMSσ':>12} {'per run':>11} {'avg NEES':>9} "
-        f"{'in band':>8} {'t in band':>9} {'RMSE/peer':>9}"
+        f"{'boat':7} {'model':12} {'RMSE m':>7} {'RMS|e|/RMSσ':>12} {'per run':>11} "
+        f"{'avg NEES':>9} {'in band':>8} {'t in band':>9} {'RMSE/peer':>9}"
     )
     peer = rows[0][2]["rmse_m"]
     for boat, model, c in rows:
         ok = "yes" if c["band"][0] <= c["nees"] <= c["band"][1] else "no"
         vs = f"{c['rmse_m'] / peer:9.2f}" if boat == "stock" else f"{'':>9}"
         print(
-            f"{boat:7} {model:12} {c['rmse_m']:7.3f} {c['ratio']:12.3f} {c['ratio_min']:5.2f}-{c['ratio_max']:<5.2f} "
+            f"{boat:7} {model:12} {c['rmse_m']:7.3f} {c['ratio']:12.3f} "
+            f"{c['ratio_min']:5.2f}-{c['ratio_max']:<5.2f} "
             f"{c['nees']:9.2f} {ok:>8} {c['inside']:9.0%} {vs}"
         )
     print(f"(peer: stock 'white'; CPU {time.process_time() - t0:.1f} s)")

@@ -67,7 +67,8 @@ def boats_for(area, water, n: int, heterogeneous: bool = False) -> list[Boat]:
 
 def main() -> None:
     print(
-        f"{'area':<22}{'boats':>6}{'lines':>6}{'makespan s':>12}{'/ bound':>9}{'/ equal':>9}  method"
+        f"{'area':<22}{'boats':>6}{'lines':>6}{'makespan s':>12}{'/ bound':>9}{'/ equal':>9}"
+        "  method"
     )
     worst_bound = 0.0
     worst_equal = 0.0
@@ -86,7 +87,8 @@ def main() -> None:
             re = plan.makespan_s / plan.equal_split_s
             worst_bound, worst_equal = max(worst_bound, rb), max(worst_equal, re)
             print(
-                f"{name:<22}{label:>6}{len(lines):>6}{plan.makespan_s:>12.0f}{rb:>9.3f}{re:>9.3f}  {plan.method}"
+                f"{name:<22}{label:>6}{len(lines):>6}{plan.makespan_s:>12.0f}{rb:>9.3f}{re:>9.3f}"
+                f"  {plan.method}"
             )
     print(
         f"worst: makespan / bound {worst_bound:.3f}, makespan / equal split {worst_equal:.3f} "

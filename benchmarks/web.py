@@ -1,4 +1,5 @@
-"""The web console under load: 100 vessels at 5 Hz fanned out to 10 browser sockets, and one slow one.
+"""The web console under load: 100 vessels at 5 Hz fanned out to 10 browser sockets, and one slow
+one.
 
 A :class:`gcs.bus.FleetBus` in router mode (the GCS's side) puts ``--vessels`` states at
 ``--rate-hz`` each, every payload stamped with its wall time of put (ns). ``oceano web`` runs
@@ -80,7 +81,8 @@ def cpu_s(pid: int) -> float:
 
 
 def stalled_socket(port: int, token: str) -> socket.socket:
-    """A WebSocket handshake (logged in with the token), then never a read again (4 KiB receive buffer)."""
+    """A WebSocket handshake (logged in with the token), then never a read again (4 KiB receive
+    buffer)."""
     s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     s.connect(("127.0.0.1", port))
@@ -188,12 +190,14 @@ def run(args) -> None:
     pub.start()
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     print(
-        f"{args.vessels} vessels x {args.rate_hz:g} Hz = {args.vessels * args.rate_hz:.0f} states/s; "
-        f"{args.clients} web clients; {args.seconds:g} s a phase; peer: a Zenoh subscriber on the router"
+        f"{args.vessels} vessels x {args.rate_hz:g} Hz = "
+        f"{args.vessels * args.rate_hz:.0f} states/s; {args.clients} web clients; "
+        f"{args.seconds:g} s a phase; peer: a Zenoh subscriber on the router"
     )
     print(
-        f"{'max-rate':>8} {'phase':>5} {'web p50':>8} {'web p99':>8} {'peer p99':>8} {'added p99':>9} "
-        f"{'ratio':>6} {'recv/peer':>9} {'cpu':>5} {'max pending':>11} {'stalled':>7}"
+        f"{'max-rate':>8} {'phase':>5} {'web p50':>8} {'web p99':>8} {'peer p99':>8} "
+        f"{'added p99':>9} {'ratio':>6} {'recv/peer':>9} {'cpu':>5} {'max pending':>11} "
+        f"{'stalled':>7}"
     )
     try:
         for rate in args.max_rate:
@@ -236,9 +240,12 @@ def run(args) -> None:
                         )
                     )
                     print(
-                        f"{rate:>8g} {'slow' if slow else 'fast':>5} {r['web_p50_ms']:>6.1f}ms {r['web_p99_ms']:>6.1f}ms "
-                        f"{r['peer_p99_ms']:>6.1f}ms {r['web_p99_ms'] - r['peer_p99_ms']:>7.1f}ms "
-                        f"{r['web_p99_ms'] / max(r['peer_p99_ms'], 1e-3):>6.1f} {r['per_client_vs_peer']:>9.2f} "
+                        f"{rate:>8g} {'slow' if slow else 'fast':>5} "
+                        f"{r['web_p50_ms']:>6.1f}ms {r['web_p99_ms']:>6.1f}ms "
+                        f"{r['peer_p99_ms']:>6.1f}ms "
+                        f"{r['web_p99_ms'] - r['peer_p99_ms']:>7.1f}ms "
+                        f"{r['web_p99_ms'] / max(r['peer_p99_ms'], 1e-3):>6.1f} "
+                        f"{r['per_client_vs_peer']:>9.2f} "
                         f"{100 * r['cpu_core']:>4.0f}% {r['pending']:>11d} {r['stalled']:>7d}",
                         flush=True,
                     )
