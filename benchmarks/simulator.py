@@ -13,10 +13,9 @@ import sys
 import time
 from pathlib import Path
 
-# This script is named like the package it measures; drop its own folder from the import
-# path so that ``import simulator`` finds the package, not this file.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
+# This script is named like the package it measures; put the repository root first on the
+# import path so that ``import simulator`` finds the package, not this file.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -66,7 +65,7 @@ def physics_speeds(n_boats: int, sim_s: float) -> tuple[float, float]:
         for i in range(n_boats):
             u = U[k, i]
             sol = solve_ivp(
-                lambda tt, xx: f(tt, xx, u, params),
+                lambda tt, xx, u=u: f(tt, xx, u, params),
                 (k * 0.2, k * 0.2 + 0.2),
                 x[i],
                 rtol=1e-6,
@@ -83,7 +82,8 @@ def main() -> None:
     print("full loop (physics + sensors + navigation + guidance + LQR + log):")
     print(f"  1 boat   : {one:8.1f} x real time  (target >= 50), cross-track RMS {rms:.2f} m")
     print(
-        f"  20 boats : {twenty:8.1f} x real time  (target >= 5), {20 * twenty:.0f} boat-seconds per s"
+        f"  20 boats : {twenty:8.1f} x real time  (target >= 5), "
+        f"{20 * twenty:.0f} boat-seconds per s"
     )
     print(
         "physics only, same model f, inputs held per 0.2 s; peer: scipy.integrate.solve_ivp "
@@ -92,7 +92,8 @@ def main() -> None:
     for n, sim_s in ((1, 200.0), (20, 50.0)):
         ours, peer = physics_speeds(n, sim_s)
         print(
-            f"  {n:2d} boat(s): ours {ours:9.1f} x, solve_ivp {peer:7.1f} x, ratio {ours / peer:6.1f}"
+            f"  {n:2d} boat(s): ours {ours:9.1f} x, solve_ivp {peer:7.1f} x, "
+            f"ratio {ours / peer:6.1f}"
         )
 
 

@@ -16,17 +16,15 @@ import time
 from pathlib import Path
 
 # This folder holds a planner.py of its own: import the package from the repository root.
-_HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
-sys.path.insert(0, str(_HERE.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from shapely.geometry import MultiPoint, Point, box  # noqa: E402
+from shapely.geometry import MultiPoint, Point, box
 
-from planner.errors import PlannerError  # noqa: E402
-from planner.limits import VehicleLimits  # noqa: E402
-from planner.survey_alloc import Boat, allocate, equal_split  # noqa: E402
-from planner.survey_area import plan_lines, run_out_m  # noqa: E402
-from planner.survey_io import load_area  # noqa: E402
+from planner.errors import PlannerError
+from planner.limits import VehicleLimits
+from planner.survey_alloc import Boat, allocate, equal_split
+from planner.survey_area import plan_lines, run_out_m
+from planner.survey_io import load_area
 
 MARGIN = run_out_m(VehicleLimits()) + 2.0
 
@@ -69,7 +67,8 @@ def boats_for(area, water, n: int, heterogeneous: bool = False) -> list[Boat]:
 
 def main() -> None:
     print(
-        f"{'area':<22}{'boats':>6}{'lines':>6}{'makespan s':>12}{'/ bound':>9}{'/ equal':>9}  method"
+        f"{'area':<22}{'boats':>6}{'lines':>6}{'makespan s':>12}{'/ bound':>9}{'/ equal':>9}"
+        "  method"
     )
     worst_bound = 0.0
     worst_equal = 0.0
@@ -88,7 +87,8 @@ def main() -> None:
             re = plan.makespan_s / plan.equal_split_s
             worst_bound, worst_equal = max(worst_bound, rb), max(worst_equal, re)
             print(
-                f"{name:<22}{label:>6}{len(lines):>6}{plan.makespan_s:>12.0f}{rb:>9.3f}{re:>9.3f}  {plan.method}"
+                f"{name:<22}{label:>6}{len(lines):>6}{plan.makespan_s:>12.0f}{rb:>9.3f}{re:>9.3f}"
+                f"  {plan.method}"
             )
     print(
         f"worst: makespan / bound {worst_bound:.3f}, makespan / equal split {worst_equal:.3f} "
