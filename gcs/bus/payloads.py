@@ -172,11 +172,8 @@ def decode_command(data: bytes, key: str, key_verb: str = "") -> dict:
         raise CommandPayloadError(
             f"command payload: expected a JSON object, got {type(payload).__name__}"
         )
-    if key_verb and "/" not in key_verb:
-        if payload.setdefault("verb", key_verb) != key_verb:
-            raise CommandPayloadError(
-                f"command verb={payload['verb']!r} disagrees with key {key!r}"
-            )
+    if key_verb and "/" not in key_verb and payload.setdefault("verb", key_verb) != key_verb:
+        raise CommandPayloadError(f"command verb={payload['verb']!r} disagrees with key {key!r}")
     if not isinstance(payload.get("verb"), str) or not payload["verb"]:
         raise CommandPayloadError(
             f"command payload: 'verb' must be a non-empty string, got {payload.get('verb')!r}"

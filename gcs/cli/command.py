@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import argparse
 
+from gcs.cli._zenoh_client import add_client_arguments, client_config
+
 COMMAND = "command"
 HELP = "send an operator command (hold, resume, ...) to the GCS over Zenoh and print the reply"
-
-from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

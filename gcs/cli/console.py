@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import argparse
 
+from gcs.cli._zenoh_client import add_client_arguments, client_config
+
 COMMAND = "console"
 HELP = "watch a fleet's vessels live over Zenoh (table, --once, or --json lines)"
-
-from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -228,7 +228,7 @@ def overlay(
 
     from gcs.config import ConfigError, GcsConfig, LinkConfig
 
-    doc, flags = {k: v for k, v in doc.items()}, {}
+    doc, flags = dict(doc), {}
 
     def put(key: str, value, flag: str, table: str | None = None) -> None:
         if table is None:

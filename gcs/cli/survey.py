@@ -217,8 +217,8 @@ def _plot(area, water, plan, filename: str) -> None:
 
     fig, ax = plt.subplots(figsize=(9, 6))
     for geom, style in (
-        (water, dict(fc="#dcecf7", ec="#5a8bb0")),
-        (area.area, dict(fc="#fff6d5", ec="#b08a00")),
+        (water, {"fc": "#dcecf7", "ec": "#5a8bb0"}),
+        (area.area, {"fc": "#fff6d5", "ec": "#b08a00"}),
     ):
         for poly in getattr(geom, "geoms", [geom]):
             ax.fill(*poly.exterior.xy, **style, lw=0.8)

@@ -40,6 +40,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -181,17 +182,23 @@ class Processes:
         self.procs: list[tuple[str, subprocess.Popen, object]] = []
 
     def start(self, name: str, args: list[str], output: str = "file") -> subprocess.Popen:
-        log = open(self.out / f"{name}.log", "w") if output != "inherit" else None
-        stdout = {"file": log, "pipe": subprocess.PIPE, "inherit": None}[output]
-        stderr = subprocess.STDOUT if output == "file" else log
-        proc = subprocess.Popen(
-            args,
-            stdout=stdout,
-            stderr=stderr,
-            stdin=subprocess.DEVNULL,
-            text=output == "pipe",
-            start_new_session=True,
-        )
+        # The log stays open until stop() (or kill_all()) closes it; if the start fails, the
+        # stack closes it here.
+        with ExitStack() as stack:
+            log = None
+            if output != "inherit":
+                log = stack.enter_context(open(self.out / f"{name}.log", "w"))
+            stdout = {"file": log, "pipe": subprocess.PIPE, "inherit": None}[output]
+            stderr = subprocess.STDOUT if output == "file" else log
+            proc = subprocess.Popen(
+                args,
+                stdout=stdout,
+                stderr=stderr,
+                stdin=subprocess.DEVNULL,
+                text=output == "pipe",
+                start_new_session=True,
+            )
+            stack.pop_all()
         self.procs.append((name, proc, log))
         return proc
 

@@ -31,13 +31,16 @@ READ_TIMEOUT_S = 2.0
 #: Reads at once (threads that a hung read may hold).
 MAX_READS = 2
 
+#: A ReadAhead's default source: no folder, so every read is refused.
+_NO_FILES = FileAccess(folders=())
+
 
 @dataclass(frozen=True)
 class ReadAhead(FileAccess):
     """A :class:`FileAccess` that reads through ``source`` and keeps what it read and parsed, to
     serve it again from memory."""
 
-    source: FileAccess = FileAccess(folders=())
+    source: FileAccess = _NO_FILES
     texts: dict = field(default_factory=dict, compare=False)
     parsed: dict = field(default_factory=dict, compare=False)
 

@@ -699,7 +699,7 @@ class ProxyCore:
         s.client = client.key
         out: list[Datagram] = []
         events = s.missions.receive(m, *src, now_s)
-        for k, ev in enumerate(events):
+        for ev in events:
             if isinstance(ev, MissionStored):
                 why = self._plan_upload(s, v, ev.items, now_s)
                 if why is not None:

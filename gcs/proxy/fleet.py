@@ -27,19 +27,19 @@ def vessel_view(core: GcsCore, v: Vessel, state: dict | None) -> VesselView:
     """Vessel ``v`` of ``core`` as the proxy shows it, at ``state`` (an ``oceano.state/1`` payload; None: no fix)."""
     origin = core.config.origin
     rec = core.registry.vessels.get(v.vid)
-    base = dict(
-        vid=v.vid,
-        sysid=v.sysid,
-        kind=v.kind,
-        mode=v.mode,
-        armed=v.armed,
-        lost=core.is_lost(v.vid),
-        home_lat_deg=origin.lat_deg,
-        home_lon_deg=origin.lon_deg,
-        home_alt_m=origin.alt_m,
-        link_loss=rec.loss if rec else 0.0,
-        frames_missing=rec.seq_lost if rec else 0,
-    )
+    base = {
+        "vid": v.vid,
+        "sysid": v.sysid,
+        "kind": v.kind,
+        "mode": v.mode,
+        "armed": v.armed,
+        "lost": core.is_lost(v.vid),
+        "home_lat_deg": origin.lat_deg,
+        "home_lon_deg": origin.lon_deg,
+        "home_alt_m": origin.alt_m,
+        "link_loss": rec.loss if rec else 0.0,
+        "frames_missing": rec.seq_lost if rec else 0,
+    }
     if state is not None:
         base.update(
             {

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import struct
+from typing import ClassVar
 
 import dialect as mav
 from dialect.modes import RoverMode
@@ -35,7 +36,7 @@ class ProtocolVersion(mav.MAVLink_message):
 
     id = PROTOCOL_VERSION_ID
     msgname = "PROTOCOL_VERSION"
-    fieldnames = [
+    fieldnames: ClassVar[list[str]] = [
         "version",
         "min_version",
         "max_version",
@@ -43,10 +44,10 @@ class ProtocolVersion(mav.MAVLink_message):
         "library_version_hash",
     ]
     ordered_fieldnames = fieldnames
-    fieldtypes = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
-    orders = [0, 1, 2, 3, 4]
-    lengths = [1, 1, 1, 8, 8]
-    array_lengths = [0, 0, 0, 8, 8]
+    fieldtypes: ClassVar[list[str]] = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
+    orders: ClassVar[list[int]] = [0, 1, 2, 3, 4]
+    lengths: ClassVar[list[int]] = [1, 1, 1, 8, 8]
+    array_lengths: ClassVar[list[int]] = [0, 0, 0, 8, 8]
     crc_extra = 217
     unpacker = struct.Struct("<HHH8s8s")
 

@@ -23,7 +23,11 @@ def source_system(frame: bytes) -> int:
     return frame[5] if frame[0] == MAGIC_V2 else frame[3]
 
 
-def replay_states(path: str | Path, config: CoreConfig = CoreConfig()) -> Iterator[dict]:
+#: The default configuration of a replay (one instance, frozen).
+_DEFAULT_CONFIG = CoreConfig()
+
+
+def replay_states(path: str | Path, config: CoreConfig = _DEFAULT_CONFIG) -> Iterator[dict]:
     """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in order."""
     core = GcsCore(config)
     core.add_link("replay", datagram=True)

@@ -56,9 +56,10 @@ POSITION_MESSAGES = frozenset(
         mav.MAVLINK_MSG_ID_VFR_HUD,
     }
 )
-_STAMP = struct.Struct(
-    ">Q"
-)  # a tlog record's timestamp: microseconds since the Unix epoch, big-endian
+#: A tlog record's timestamp: microseconds since the Unix epoch, big-endian.
+_STAMP = struct.Struct(">Q")
+#: The default configuration of a replay (one instance, frozen).
+_DEFAULT_CONFIG = CoreConfig()
 
 
 @dataclass
@@ -74,7 +75,7 @@ class StandardTlogSummary:
 
 
 def timed_states(
-    records: Iterable[tuple[float, bytes]], config: CoreConfig = CoreConfig()
+    records: Iterable[tuple[float, bytes]], config: CoreConfig = _DEFAULT_CONFIG
 ) -> Iterator[tuple[float, GcsCore, list[dict]]]:
     """``(record time, core, state payloads)`` of every tlog record that gave fused states, replayed.
 
@@ -148,7 +149,7 @@ def standard_records(
 def write_standard_tlog(
     source: str | Path,
     out: str | Path,
-    config: CoreConfig = CoreConfig(),
+    config: CoreConfig = _DEFAULT_CONFIG,
     *,
     every_state: bool = False,
     time_scale: float = 1.0,

@@ -207,21 +207,23 @@ class GcsService:
         gc.freeze()
         self.narrator.started(self.clock())
         self.ready.set()
+        # Each step takes the iteration's clock reading and standby flag (read once, before tick).
+        # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
+        steps = (
+            ("tick", lambda now, quiet: self._execute(self.core.tick(now))),
+            ("mavlink_out", lambda now, quiet: quiet or self.mavlink_out.tick(now)),
+            ("persist", lambda now, quiet: self.persistence.tick(now)),
+            ("survey", lambda now, quiet: quiet or self.survey.tick(now)),
+            ("words", lambda now, quiet: self.narrator.say(now)),
+            ("mesh", lambda now, quiet: None if self.watch is None else self.watch.step(now)),
+        )
         try:
             while not stop.is_set():
                 now, quiet = self.clock(), self._standing_by
                 # One bad input or one bug never stops the loop: each step is survived and counted.
-                # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
-                for where, step in (
-                    ("tick", lambda: self._execute(self.core.tick(now))),
-                    ("mavlink_out", lambda: quiet or self.mavlink_out.tick(now)),
-                    ("persist", lambda: self.persistence.tick(now)),
-                    ("survey", lambda: quiet or self.survey.tick(now)),
-                    ("words", lambda: self.narrator.say(now)),
-                    ("mesh", lambda: None if self.watch is None else self.watch.step(now)),
-                ):
+                for where, step in steps:
                     try:
-                        step()
+                        step(now, quiet)
                     except Exception as exc:
                         self.stats.fault(where, exc)
                 try:

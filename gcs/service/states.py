@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable
-from typing import Any
+from contextlib import ExitStack
+from typing import Any, TextIO
 
 from ..schemas import SCHEMA_GNSS, SCHEMA_SAMPLE
 from ..vessel_id import split, vessel_id
@@ -21,7 +22,12 @@ class StatesWriter:
     """Append JSON lines to ``path`` (None: write nothing)."""
 
     def __init__(self, path: str | None) -> None:
-        self._file = open(path, "a", buffering=1) if path else None
+        # The file stays open for the writer's life: the stack is handed to self, close() closes it.
+        self._file: TextIO | None = None
+        with ExitStack() as stack:
+            if path:
+                self._file = stack.enter_context(open(path, "a", buffering=1))
+            self._closing = stack.pop_all()
 
     @property
     def enabled(self) -> bool:
@@ -61,9 +67,8 @@ class StatesWriter:
             )
 
     def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
+        self._file = None
+        self._closing.close()
 
 
 __all__ = ["StatesWriter"]

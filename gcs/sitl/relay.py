@@ -108,9 +108,9 @@ async def serve(
         core.datagram_received(wall() - t0, side, addr, data)
         wake.set()
 
-    tb, pb = await _open(loop, ep_b, BOATS, on_datagram)
+    tb, _ = await _open(loop, ep_b, BOATS, on_datagram)
     try:
-        tg, pg = await _open(loop, ep_g, GCS, on_datagram)
+        tg, _ = await _open(loop, ep_g, GCS, on_datagram)
     except BaseException:
         tb.close()
         raise

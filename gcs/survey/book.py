@@ -26,7 +26,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from planner import VehicleLimits
+from planner.limits import VehicleLimits
 from planner.survey_alloc import Boat, allocate
 from planner.survey_area import MIN_LINE_M, Region, SurveyLines, run_out_m
 from planner.survey_cover import cross_track_stats, line_cells, line_coverage, swath_footprint

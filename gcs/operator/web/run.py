@@ -60,9 +60,12 @@ async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Ev
     fleet = None
     tasks = []
     door = Door(frozenset(), opts.token, opts.accounts, opts.anonymous_read)
-    common = dict(
-        basemap=opts.basemap, max_rate_hz=opts.max_rate_hz, door=door, allow_hosts=opts.allow_hosts
-    )
+    common = {
+        "basemap": opts.basemap,
+        "max_rate_hz": opts.max_rate_hz,
+        "door": door,
+        "allow_hosts": opts.allow_hosts,
+    }
     if opts.replay is not None:
         reader = read_tlog_states if opts.replay.suffix == ".tlog" else read_states
         records = reader(opts.replay, opts.fleet)

@@ -34,6 +34,7 @@ import time
 from collections import Counter
 from collections.abc import Awaitable, Callable, Iterable
 from importlib import resources
+from typing import Any
 
 import orjson
 from aiohttp import WSMsgType, web
@@ -166,6 +167,8 @@ class WebServer:
         self.mode = mode
         self.clients: set[_Client] = set()
         self._joining: set[_Client] = set()
+        # Fire-and-forget closes and commands: held here until done, so none is collected midway.
+        self._tasks: set[asyncio.Future] = set()
         self._serial = 0
         self.counts: Counter[str] = Counter()
         self.door = door if door is not None else Door(frozenset())
@@ -186,6 +189,12 @@ class WebServer:
         )
         self._runner: web.AppRunner | None = None
         self._static_cache: dict[str, bytes] = {}
+
+    def _spawn(self, awaitable: Awaitable[Any]) -> None:
+        """Run ``awaitable`` as a task of its own, referenced by the server until it is done."""
+        task = asyncio.ensure_future(awaitable)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
     # ------------------------------------------------------------------ lifecycle
     async def start(self, host: str, port: int) -> tuple[str, int]:
@@ -273,7 +282,7 @@ class WebServer:
         """A login's cookie was logged out: its sockets are closed (its page then asks for a login)."""
         for client in [c for c in self.clients if c.sid == sid]:
             self.counts["closed_logged_out"] += 1
-            asyncio.ensure_future(client.ws.close(message=b"logged out"))
+            self._spawn(client.ws.close(message=b"logged out"))
 
     def _admit(self, address: str, session: Session | None, login: str | None) -> None:
         """Room for one more socket, or an HTTP error (counted); a logged-in one may close the oldest anonymous."""
@@ -306,7 +315,7 @@ class WebServer:
                 )
             oldest = min(anonymous, key=lambda c: c.serial)
             self.clients.discard(oldest)
-            asyncio.ensure_future(oldest.ws.close(message=b"room made for a logged-in browser"))
+            self._spawn(oldest.ws.close(message=b"room made for a logged-in browser"))
             self.counts["evicted_anonymous"] += 1
 
     async def _socket(self, request: web.Request) -> web.StreamResponse:
@@ -431,7 +440,7 @@ class WebServer:
             )
         if not self.door.holds(client.session, client.sid):
             self._refuse(client, "login_ended", cid, "this browser's login has ended: log in again")
-            asyncio.ensure_future(client.ws.close(message=b"login ended"))
+            self._spawn(client.ws.close(message=b"login ended"))
             return
         verb = msg.get("verb")
         if verb not in WEB_VERBS:
@@ -448,7 +457,7 @@ class WebServer:
         payload = {"verb": verb, **{k: msg[k] for k in WEB_ARGS if k in msg}}
         client.in_flight += 1
         self.counts["commands"] += 1
-        asyncio.ensure_future(self._command(client, cid, payload))
+        self._spawn(self._command(client, cid, payload))
 
     async def _command(self, client: _Client, cid: int, payload: dict) -> None:
         try:
