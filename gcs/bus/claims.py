@@ -80,7 +80,8 @@ def alive_names(session: zenoh.Session, fleet: str, timeout_s: float = 2.0) -> s
 
 
 def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Claim]) -> dict:
-    """One envelope of the replies of several GCS processes (``{gcs name: envelope}``) to a fleet-wide verb.
+    """One envelope of the replies of several GCS processes (``{gcs name: envelope}``) to a
+    fleet-wide verb.
 
     ``status``: the vessels of every reply once each (a vessel of a network with an owner from
     its owner's reply only, so a standby's picture does not double the fleet), each with its

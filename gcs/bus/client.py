@@ -1,4 +1,5 @@
-"""The client side of the bus: operator commands, and the GCS's bridge from zenoh threads to asyncio.
+"""The client side of the bus: operator commands, and the GCS's bridge from zenoh threads to
+asyncio.
 
 :func:`send_command` sends one operator command and returns the reply envelope: to the GCS that
 owns the command's vessel (``oceano/<fleet>/gcs/<name>/command``), to every GCS for a fleet-wide
@@ -238,8 +239,8 @@ class VesselPresence:
 
 @dataclass(frozen=True)
 class GcsPresence:
-    """A GCS process's token ``key`` (``gcs/<name>/alive`` or a claim ``gcs/<name>/owns/<net>/<term>``)
-    appeared (``alive``) or went."""
+    """A GCS process's token ``key`` (``gcs/<name>/alive`` or a claim
+    ``gcs/<name>/owns/<net>/<term>``) appeared (``alive``) or went."""
 
     key: str
     alive: bool
@@ -290,11 +291,11 @@ class FleetWatch:
     """A console's zenoh side of one fleet: subscriptions and queries, as :data:`WatchEvent` values.
 
     :meth:`start` subscribes to ``oceano/<fleet>/vessel/**``, to the vessels' liveliness
-    tokens and to the GCS processes' (with history, so it learns tokens that already exist), declares one querier per
-    kind and queries the latest values and the existing tokens. Zenoh's callbacks only put
-    plain events on :attr:`events`, in the order zenoh delivers them; the caller takes them
-    on its own thread (:meth:`next_event`) and asks again (:meth:`ask`) when a source appears.
-    Queriers rather than ``session.get``: their matching listeners say when a GCS's
+    tokens and to the GCS processes' (with history, so it learns tokens that already exist),
+    declares one querier per kind and queries the latest values and the existing tokens. Zenoh's
+    callbacks only put plain events on :attr:`events`, in the order zenoh delivers them; the caller
+    takes them on its own thread (:meth:`next_event`) and asks again (:meth:`ask`) when a source
+    appears. Queriers rather than ``session.get``: their matching listeners say when a GCS's
     queryables become reachable, which (unlike the transport opening) is when a query can
     be answered after a reconnection.
 
@@ -343,7 +344,8 @@ class FleetWatch:
             lambda s: put(VesselPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
             history=True,
         )
-        self.session.liveliness().declare_subscriber(  # which GCS owns which network (gcs.bus.claims)
+        # Which GCS owns which network (gcs.bus.claims).
+        self.session.liveliness().declare_subscriber(
             gcs_key(self.fleet, "*", "**"),
             lambda s: put(GcsPresence(str(s.key_expr), s.kind == zenoh.SampleKind.PUT)),
             history=True,
@@ -369,7 +371,8 @@ class FleetWatch:
         return self
 
     def ask(self, kinds: Iterable[str]) -> None:
-        """Query the latest values of these kinds again (replies come as ``Received("get", ...)``)."""
+        """Query the latest values of these kinds again (replies come as
+        ``Received("get", ...)``)."""
         for kind in kinds:
             self._query(
                 self._queriers[kind].get(),
@@ -379,7 +382,8 @@ class FleetWatch:
             )
 
     def sweep_fleets(self) -> None:
-        """Ask for the tokens of every fleet (no payloads to carry); ends with :class:`FleetsSeen`."""
+        """Ask for the tokens of every fleet (no payloads to carry); ends with
+        :class:`FleetsSeen`."""
         keys: list[str] = []
         self._query(
             self.session.liveliness().get(EVERY_FLEET_ALIVE, timeout=self.timeout_s),
@@ -393,7 +397,8 @@ class FleetWatch:
         return self._pending <= 0 and self.events.empty()
 
     def next_event(self, timeout_s: float | None) -> WatchEvent | None:
-        """The next event, waiting at most ``timeout_s`` (s; None: no wait); None if there is none."""
+        """The next event, waiting at most ``timeout_s`` (s; None: no wait); None if there is
+        none."""
         try:
             if timeout_s is None:
                 return self.events.get_nowait()

@@ -53,7 +53,8 @@ def parse_cfg_override(text: str) -> tuple[str, str]:
 
 
 def check_endpoint(endpoint: str, what: str = "endpoint") -> str:
-    """Return ``endpoint`` if it has the form of a Zenoh endpoint, else raise :class:`BusConfigError`.
+    """Return ``endpoint`` if it has the form of a Zenoh endpoint, else raise
+    :class:`BusConfigError`.
 
     ``PROTOCOL/ADDRESS[?METADATA][#CONFIG]``; for tcp, udp, tls, quic and ws the address is
     ``HOST:PORT`` (an IPv6 host in brackets). ``what`` names the setting in the message
@@ -96,7 +97,8 @@ def split_endpoint(endpoint: str) -> tuple[str, str, int, str]:
 
 _RUST_LOCATION = re.compile(r"\s*\bat\s+\S+?\.rs:\d+(?::\d+)?\.?")
 _JSON5_MESSAGE = re.compile(
-    r'Json5Err\(Message \{ msg: "((?:[^"\\]|\\.)*)"(?:, location: (?:None|Some\(Location \{[^{}]*\}\)))? \}\)'
+    r'Json5Err\(Message \{ msg: "((?:[^"\\]|\\.)*)"(?:, location: (?:None|Some\(Location '
+    r"\{[^{}]*\}\)))? \}\)"
 )
 _RUST_STR = re.compile(r'\bStr\("((?:[^"\\]|\\.)*)"\)')
 _SINGLE = re.compile(r"\bSingle\(([^()]*)\)")
@@ -302,7 +304,8 @@ class BusConfig:
             check_private(self.tls_key, "tls_key")
 
     def tls_settings(self) -> list[tuple[str, str]]:
-        """Zenoh's ``transport/link/tls`` settings of the ``tls_*`` fields (``(key, json5)`` pairs)."""
+        """Zenoh's ``transport/link/tls`` settings of the ``tls_*`` fields (``(key, json5)``
+        pairs)."""
         listens, connects = self._tls_endpoints()
         if not (listens or connects):
             return []

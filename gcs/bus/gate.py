@@ -3,13 +3,13 @@
 Zenoh checks a login inside the router, and what it offers against a flood of them is router-wide
 (``transport/unicast/accept_timeout``, ``accept_pending``, ``max_sessions``): nothing per source, so
 one host guessing passwords on the ship's LAN would get 500 to 1500 tries a second (one client
-process on loopback, ``benchmarks/login_flood.py``) and could crowd every other login out of ``accept_pending``. The GCS
-therefore listens itself: :class:`LoginGate` accepts on the configured address, asks
-:class:`LoginThrottle` (a token bucket per source, sans-IO) whether that source may open one more
-session now, and either relays the connection byte for byte to Zenoh's own listener on loopback or
-closes it at once, counting the refusal. Every new zenoh session is one connection (one login), so
-a connection a second is a login a second. The relay carries the bytes untouched: over ``tls/`` the
-TLS session runs end to end between the console and Zenoh.
+process on loopback, ``benchmarks/login_flood.py``) and could crowd every other login out of
+``accept_pending``. The GCS therefore listens itself: :class:`LoginGate` accepts on the configured
+address, asks :class:`LoginThrottle` (a token bucket per source, sans-IO) whether that source may
+open one more session now, and either relays the connection byte for byte to Zenoh's own listener on
+loopback or closes it at once, counting the refusal. Every new zenoh session is one connection (one
+login), so a connection a second is a login a second. The relay carries the bytes untouched: over
+``tls/`` the TLS session runs end to end between the console and Zenoh.
 
 Loopback sources pass by default (``exempt``), and :meth:`gcs.bus.BusConfig.gated` puts no gate on
 a loopback endpoint at all: a process on the GCS's own host can reach Zenoh's loopback listener
@@ -34,7 +34,8 @@ LOOPBACK = ("127.0.0.0/8", "::1/128")
 
 
 def _ip(address: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
-    """The address a source is: IPv4 for an IPv4-mapped IPv6 one, no zone (``%eth0``); ValueError if none."""
+    """The address a source is: IPv4 for an IPv4-mapped IPv6 one, no zone (``%eth0``); ValueError if
+    none."""
     ip = ipaddress.ip_address("127.0.0.1" if address == "localhost" else address.split("%", 1)[0])
     if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
         return ip.ipv4_mapped
@@ -45,7 +46,8 @@ Network = ipaddress.IPv4Network | ipaddress.IPv6Network
 
 
 def parse_networks(texts: tuple[str, ...], what: str = "login_exempt") -> tuple[Network, ...]:
-    """``("127.0.0.0/8", "::1")`` as networks; a :class:`BusConfigError` naming ``what`` if one is not."""
+    """``("127.0.0.0/8", "::1")`` as networks; a :class:`BusConfigError` naming ``what`` if one is
+    not."""
     try:
         return tuple(ipaddress.ip_network(t, strict=False) for t in texts)
     except (TypeError, ValueError) as exc:
@@ -139,7 +141,8 @@ def free_loopback_port() -> int:
 
 
 class LoginGate:
-    """Listen on ``listen`` (host, port), let each source through :class:`LoginThrottle`, relay to ``target``.
+    """Listen on ``listen`` (host, port), let each source through :class:`LoginThrottle`, relay to
+    ``target``.
 
     :meth:`open` binds at once (a taken port is a :class:`BusOpenError` then, not later) and runs
     the relay on an asyncio loop of its own thread, never on the GCS's loop. :meth:`close` stops

@@ -39,7 +39,8 @@ def check_fleet(fleet: str) -> str:
 
 
 def check_vessel(vid: int) -> int:
-    """Return ``vid`` if it is a vessel id (:mod:`gcs.vessel_id`), else raise :class:`BusKeyError`."""
+    """Return ``vid`` if it is a vessel id (:mod:`gcs.vessel_id`), else raise
+    :class:`BusKeyError`."""
     try:
         return vessel_id.check(vid)
     except vessel_id.VesselIdError as exc:
@@ -83,7 +84,8 @@ SURVEY_KINDS: tuple[str, ...] = ("plan", "lines", "coverage")
 
 
 def survey_key(fleet: str, survey_id: str, kind: str) -> str:
-    """``oceano/<fleet>/survey/<id>/<kind>`` for ``kind`` in :data:`SURVEY_KINDS` (the id: one chunk)."""
+    """``oceano/<fleet>/survey/<id>/<kind>`` for ``kind`` in :data:`SURVEY_KINDS` (the id: one
+    chunk)."""
     if kind not in SURVEY_KINDS:
         raise BusKeyError(f"survey kind={kind!r}: must be one of {SURVEY_KINDS}")
     if not is_fleet_name(survey_id):  # the same rule: one key chunk, no wildcard
@@ -92,7 +94,8 @@ def survey_key(fleet: str, survey_id: str, kind: str) -> str:
 
 
 def parse_survey_key(key: str) -> tuple[str, str, str] | None:
-    """Split ``oceano/<fleet>/survey/<id>/<kind>`` into ``(fleet, id, kind)``; None for any other key."""
+    """Split ``oceano/<fleet>/survey/<id>/<kind>`` into ``(fleet, id, kind)``; None for any other
+    key."""
     parts = str(key).split("/")
     if (
         len(parts) != 5
@@ -130,13 +133,15 @@ def parse_vessel_key(key: str) -> tuple[str, int, str] | None:
 
 # --------------------------------------------------------------------------- several GCS
 # ``oceano/<fleet>/gcs/<name>/...``: what each GCS process says of itself on a shared mesh
-# (gcs.mesh, gcs.bus.claims): ``alive`` (a liveliness token while it runs), ``owns/<network>/<term>`` (a
-# liveliness token per network it serves, with the term of its claim) and ``command`` (its own
-# command queryable). A GCS name obeys the rule of a fleet name (one key chunk).
+# (gcs.mesh, gcs.bus.claims): ``alive`` (a liveliness token while it runs),
+# ``owns/<network>/<term>`` (a liveliness token per network it serves, with the term of its claim)
+# and ``command`` (its own command queryable). A GCS name obeys the rule of a fleet name (one key
+# chunk).
 
 
 def check_gcs_name(name: str) -> str:
-    """Return ``name`` if it can name a GCS (the rule of :func:`is_fleet_name`), else raise :class:`BusKeyError`."""
+    """Return ``name`` if it can name a GCS (the rule of :func:`is_fleet_name`), else raise
+    :class:`BusKeyError`."""
     if not is_fleet_name(name):
         raise BusKeyError(f"GCS name={name!r}: must be {FLEET_NAME_RULE}")
     return name

@@ -42,7 +42,8 @@ _ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False, default=_jso
 
 
 def encode_json(obj: Any) -> bytes:
-    """Compact JSON of a command or reply envelope; raises TypeError/ValueError (NaN) as json does."""
+    """Compact JSON of a command or reply envelope; raises TypeError/ValueError (NaN) as json
+    does."""
     return _ENCODER.encode(obj).encode()
 
 
@@ -139,7 +140,8 @@ def json_depth(data: bytes) -> int:
 
 
 def check_command_size(size: int) -> None:
-    """Refuse a command payload of ``size`` bytes over :data:`MAX_COMMAND_BYTES`, before it is read."""
+    """Refuse a command payload of ``size`` bytes over :data:`MAX_COMMAND_BYTES`, before it is
+    read."""
     if size > MAX_COMMAND_BYTES:
         raise CommandRefused(
             f"command payload of {size} bytes: over the bound of {MAX_COMMAND_BYTES} bytes"
@@ -150,8 +152,8 @@ def decode_command(data: bytes, key: str, key_verb: str = "") -> dict:
     """The command object of a query's payload ``data`` (``b""``: none) asked on ``key``.
 
     ``key_verb`` is the verb the key names (what follows ``command/``, as
-    :class:`gcs.bus.session.FleetBus` reads it): a payload without ``verb`` gets it, one with another
-    verb is refused. Raises :class:`CommandRefused` over a bound and
+    :class:`gcs.bus.session.FleetBus` reads it): a payload without ``verb`` gets it, one with
+    another verb is refused. Raises :class:`CommandRefused` over a bound and
     :class:`CommandPayloadError` for anything but a JSON object with a non-empty string verb.
     """
     check_command_size(len(data))

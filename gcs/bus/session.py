@@ -62,7 +62,8 @@ class BusStats:
     commands_handled: int = 0
     #: Commands answered with an error (``commands_refused`` included).
     commands_failed: int = 0
-    #: Commands refused unparsed: over :data:`~gcs.bus.payloads.MAX_COMMAND_BYTES` or ``MAX_COMMAND_DEPTH``.
+    #: Commands refused unparsed: over :data:`~gcs.bus.payloads.MAX_COMMAND_BYTES` or
+    #: ``MAX_COMMAND_DEPTH``.
     commands_refused: int = 0
     alive_tokens: int = 0
     #: Sessions (logins) the login gate let through and refused (:class:`gcs.bus.gate.GateStats`).
@@ -292,7 +293,8 @@ class FleetBus:
         return True
 
     def put_survey(self, survey_id: str, kind: str, payload: Mapping[str, Any]) -> None:
-        """Put a survey payload on ``survey/<id>/<kind>`` (:data:`~gcs.bus.keys.SURVEY_KINDS`), on change."""
+        """Put a survey payload on ``survey/<id>/<kind>`` (:data:`~gcs.bus.keys.SURVEY_KINDS`), on
+        change."""
         from .keys import survey_key
         from .payloads import encode_survey_payload
 

@@ -1,4 +1,5 @@
-"""Command-line options of a Zenoh client of the GCS (``oceano console``, ``oceano web``, ``oceano command``).
+"""Command-line options of a Zenoh client of the GCS (``oceano console``, ``oceano web``,
+``oceano command``).
 
 One definition of how a client names the GCS's router, the fleet, its login, its TLS files and its
 zenoh configuration, and of the :class:`gcs.bus.BusConfig` those options make.

@@ -123,14 +123,20 @@ def describe_result(verb: str, result: object) -> str:
     if "queued" in result and isinstance(result["queued"], list):
         return f"{who}: {verb} queued for the uplink ({', '.join(map(str, result['queued']))})"
     if verb == "assign" and "path_id" in result:
-        return f"{who}: path {result['path_id']} assigned, {result.get('points')} sub-waypoints, uplink started"
+        return (
+            f"{who}: path {result['path_id']} assigned, {result.get('points')} sub-waypoints, "
+            "uplink started"
+        )
     if verb == "set_rates" and "rate_hz" in result:
         plans = result.get("plan_ids") or {}
         where = (
             ", ".join(f"network {n}: plan {p}" for n, p in plans.items())
             or "no vessels planned yet"
         )
-        return f"link plans now {result['rate_hz']:g} Hz, cycle {result.get('cycle_s', 0):g} s ({where})"
+        return (
+            f"link plans now {result['rate_hz']:g} Hz, cycle {result.get('cycle_s', 0):g} s "
+            f"({where})"
+        )
     fields = ", ".join(f"{k} {_short(v)}" for k, v in result.items() if k != "verb")
     return f"{who}: ok" + (f" ({fields})" if fields else "")
 
@@ -164,8 +170,8 @@ def status_table(status: dict) -> str:
     for network, p in plans.items():
         n = p["vessels"]
         lines.append(
-            f"network {network}: plan {p['plan_id']}, {n} vessel{'' if n == 1 else 's'}, {p['rate_hz']:g} Hz, "
-            f"cycle {p['cycle_s']:g} s, {p['utilisation']:.0%} of the channel"
+            f"network {network}: plan {p['plan_id']}, {n} vessel{'' if n == 1 else 's'}, "
+            f"{p['rate_hz']:g} Hz, cycle {p['cycle_s']:g} s, {p['utilisation']:.0%} of the channel"
         )
     if not plans:
         lines.append("no link plan yet")

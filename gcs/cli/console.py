@@ -4,20 +4,22 @@ The console opens a zenoh session in client mode towards the GCS (or any router 
 mesh), subscribes to ``oceano/<fleet>/vessel/**`` and to the vessels' liveliness tokens
 (with history, so it learns tokens that already exist), then asks the GCS's queryables for
 the latest state, path and link of every vessel, so a console started late shows the whole
-fleet at once; it asks again whenever a GCS's queryables (re)appear. The table is redrawn about once a second until Ctrl-C or ``--duration``.
-``--once`` prints the table after the initial query and exits. ``--json`` prints one
-compact JSON object per received payload instead, flushed line by line::
+fleet at once; it asks again whenever a GCS's queryables (re)appear. The table is redrawn about once
+a second until Ctrl-C or ``--duration``. ``--once`` prints the table after the initial query and
+exits. ``--json`` prints one compact JSON object per received payload instead, flushed line by
+line::
 
     {"key": "oceano/default/vessel/2/state", "via": "sub", "payload": {...}, "recv_wall_s": ...}
 
 ``via`` is ``get`` (initial or re-query reply), ``sub`` (a put) or ``liveliness`` (one
-line per presence change, with ``alive`` instead of ``payload``). If the router goes away the client keeps retrying; when it
-is back, the console re-queries, so paths put while it was away are not missed. While the
-fleet has no vessel (after the initial query with ``--once``, else after ``--wait`` seconds
-and again every ``--wait``), the console sweeps the liveliness tokens of every fleet and says
-which fleets are on the bus: ``no vessel of fleet 'default'; fleets on the bus: limfjord (3
-vessels)`` (under the table; on stderr with ``--json``). Zenoh's own
-logs stay off unless ``--zenoh-log LEVEL`` is given (they go to stdout, RUST_LOG wins).
+line per presence change, with ``alive`` instead of ``payload``). If the router goes away the client
+keeps retrying; when it is back, the console re-queries, so paths put while it was away are not
+missed. While the fleet has no vessel (after the initial query with ``--once``, else after
+``--wait`` seconds and again every ``--wait``), the console sweeps the liveliness tokens of every
+fleet and says which fleets are on the bus:
+``no vessel of fleet 'default'; fleets on the bus: limfjord (3 vessels)`` (under the table; on
+stderr with ``--json``). Zenoh's own logs stay off unless ``--zenoh-log LEVEL`` is given (they go to
+stdout, RUST_LOG wins).
 """
 
 from __future__ import annotations
@@ -121,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 class _Console:
-    """The loop of one console: events from the watch into the feed, lines out, the table redrawn."""
+    """The loop of one console: events from the watch into the feed, lines out, the table
+    redrawn."""
 
     def __init__(self, args: argparse.Namespace, session, fleet: str) -> None:
         from gcs.bus import FleetWatch

@@ -12,7 +12,10 @@ from __future__ import annotations
 import argparse
 
 COMMAND = "demo"
-HELP = "run the GCS with simulated boats behind a 9.6 kbps lossy radio and a console, on the Limfjord mission"
+HELP = (
+    "run the GCS with simulated boats behind a 9.6 kbps lossy radio and a console, on the Limfjord "
+    "mission"
+)
 
 #: The default limits, simulated s: the Limfjord mission takes the demo's boats 9 min; the survey
 #: (4 boats, one dropped at half coverage) about 25 (its plan: 14.9 min for 4 boats).
@@ -30,7 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--survey",
         action="store_true",
-        help="a fleet survey of the Limfjord area instead of missions; the last boat drops out halfway",
+        help=(
+            "a fleet survey of the Limfjord area instead of missions; the last boat drops out "
+            "halfway"
+        ),
     )
     parser.add_argument(
         "--standard-boats",
@@ -114,7 +120,8 @@ class _Lines:
         )
         survey = "" if p.survey_coverage is None else f"; survey {p.survey_coverage:.0%} covered"
         print(
-            f"oceano demo: {p.simulated_s:4.0f} of at most {p.duration_s:g} simulated s; {boats}{survey}",
+            f"oceano demo: {p.simulated_s:4.0f} of at most {p.duration_s:g} simulated s; "
+            f"{boats}{survey}",
             flush=True,
         )
 
@@ -230,8 +237,8 @@ def describe(summary: dict) -> list[str]:
     }.get(summary.get("ended"), summary.get("ended"))
     speed = summary["config"]["speed"]
     lines.append(
-        f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} wall s "
-        f"(x{speed:g}): {ended}"
+        f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} "
+        f"wall s (x{speed:g}): {ended}"
     )
     return lines
 
@@ -299,8 +306,8 @@ def run(args: argparse.Namespace) -> int:
             )
             show.log(
                 f"{cfg.boats + cfg.standard_boats} boats {what}, x{cfg.speed:g} the wall "
-                f"clock, at most {cfg.duration_s:g} simulated s; output in {cfg.out}/ (Ctrl-C: stop and "
-                "write the summary)"
+                f"clock, at most {cfg.duration_s:g} simulated s; output in {cfg.out}/ (Ctrl-C: "
+                "stop and write the summary)"
             )
             summary = run_demo(cfg, log=show.log, on_progress=show.update, stop=stop)
     except DemoError as exc:

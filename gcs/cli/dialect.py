@@ -2,7 +2,8 @@
 
 After it, ``mavlogdump.py --dialect oceano run.tlog``, mavgraph and MAVExplorer decode our
 messages unchanged; ``--uninstall`` removes exactly what it wrote. ``--target DIR`` names
-another pymavlink ``dialects`` folder (a copy, another environment's). See :mod:`gcs.records.dialect_install`.
+another pymavlink ``dialects`` folder (a copy, another environment's). See
+:mod:`gcs.records.dialect_install`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,10 @@ from __future__ import annotations
 import argparse
 
 COMMAND = "dialect"
-HELP = "install the oceano dialect into pymavlink (mavlogdump.py --dialect oceano, mavgraph, MAVExplorer)"
+HELP = (
+    "install the oceano dialect into pymavlink (mavlogdump.py --dialect oceano, mavgraph, "
+    "MAVExplorer)"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
         print("nothing was installed there" if not changes else "uninstalled")
         return 1 if any(c.action == "left" for c in changes) else 0
     print(
-        "installed: MAVLINK20=1 mavlogdump.py --dialect oceano FILE.tlog now decodes the oceano messages"
+        "installed: MAVLINK20=1 mavlogdump.py --dialect oceano FILE.tlog now decodes the oceano "
+        "messages"
     )
     return 0

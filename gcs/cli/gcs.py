@@ -31,8 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--name",
         metavar="NAME",
-        help="this GCS's name on the Zenoh mesh (oceano/<fleet>/gcs/<NAME>; default gcs-<host>-<pid>): "
-        "it claims the networks of its links, and a network another GCS owns is refused",
+        help="this GCS's name on the Zenoh mesh (oceano/<fleet>/gcs/<NAME>; default "
+        "gcs-<host>-<pid>): it claims the networks of its links, and a network another GCS owns "
+        "is refused",
     )
     parser.add_argument(
         "--standby-for",
@@ -397,7 +398,8 @@ def _mavlink_outs(texts: list[str]) -> list[dict]:
 
 
 def _mesh(cfg, bus):
-    """This GCS's role on the mesh (its name, its networks, whom it stands by for); None without Zenoh."""
+    """This GCS's role on the mesh (its name, its networks, whom it stands by for); None without
+    Zenoh."""
     if bus is None:
         return None
     from gcs.mesh import MeshRole, MeshShell, default_name
@@ -423,8 +425,8 @@ class _Words(logging.Formatter):
 
 
 def setup_logging(verbose: bool = False, quiet: bool = False) -> None:
-    """stderr: the service's news at INFO (see :data:`gcs.service.shell.words`), everything else from
-    WARNING; ``verbose`` shows all of INFO, ``quiet`` only errors."""
+    """stderr: the service's news at INFO (see :data:`gcs.service.shell.words`), everything else
+    from WARNING; ``verbose`` shows all of INFO, ``quiet`` only errors."""
     from gcs.service.shell import words
 
     handler = logging.StreamHandler()
@@ -531,7 +533,8 @@ async def _main(
 
 
 def _reload_keys(service, cfg) -> None:
-    """SIGHUP: the key files again, into the running core; a file that cannot be used changes nothing."""
+    """SIGHUP: the key files again, into the running core; a file that cannot be used changes
+    nothing."""
     from gcs.errors import GcsError
     from gcs.keyfiles import reload_keys
 

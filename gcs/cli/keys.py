@@ -65,8 +65,8 @@ def run(args: argparse.Namespace) -> int:
         elif args.keys_action == "rotate":
             new, old = rotate_key_file(args.file)
             print(
-                f"{args.file}: new signing key {fingerprint(new)}; previous {fingerprint(old)} kept in "
-                f"{previous_path(args.file).name} until retired"
+                f"{args.file}: new signing key {fingerprint(new)}; previous {fingerprint(old)} "
+                f"kept in {previous_path(args.file).name} until retired"
             )
         elif args.keys_action == "retire":
             old = retire_key_file(args.file)

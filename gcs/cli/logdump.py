@@ -3,11 +3,12 @@
 The log comes first, then the tool's own options, all handed on (``oceano logdump gcs.records.tlog
 --types OCEANO_SAMPLE_BATCH`` runs ``mavlogdump.py --dialect oceano --types
 OCEANO_SAMPLE_BATCH gcs.records.tlog``); ``--tool mavgraph`` before the log runs mavgraph instead
-(``oceano logdump --tool mavgraph gcs.records.tlog GLOBAL_POSITION_INT.lat``). See :mod:`gcs.records.logtools`.
+(``oceano logdump --tool mavgraph gcs.records.tlog GLOBAL_POSITION_INT.lat``). See
+:mod:`gcs.records.logtools`.
 
 A rotated log (its index ``run.tlog.index``, its base name ``run.tlog`` or its folder) is read
-across its files in the order they were written (:func:`gcs.records.tlog.tlog_files`): mavlogdump runs
-on each file in turn with the same options (a ``--format csv`` header is printed per file), and
+across its files in the order they were written (:func:`gcs.records.tlog.tlog_files`): mavlogdump
+runs on each file in turn with the same options (a ``--format csv`` header is printed per file), and
 mavgraph is given every file.
 """
 

@@ -5,8 +5,8 @@ can be added next to ``fig4``. ``fig4`` is the paper's Fig. 4: absolute position
 over time of the masked Kalman filter for three cases — all packets; 5 % of packets lost
 and fed to the filter as zeros (no mask); 5 % lost and masked — plus the RMSE of each.
 The run is the SITL boat (simulator/) sailing the Limfjord demo mission with its own 5 Hz
-sensors; the truth is its physics state. As in the paper, the filter has no innovation gate here (with the default gate the
-zeros would be rejected).
+sensors; the truth is its physics state. As in the paper, the filter has no innovation gate here
+(with the default gate the zeros would be rejected).
 """
 
 from __future__ import annotations

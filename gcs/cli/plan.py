@@ -110,17 +110,20 @@ def run(args: argparse.Namespace) -> int:
     n_turns = sum(1 for t in path.turns if t.kind != "none")
     print(
         f"{mission.name or Path(str(source)).name}: {len(mission.waypoints_xy_m)} waypoints, "
-        f"{n_turns} turns, {path.length_m:.1f} m, {len(path)} sub-waypoints every {path.spacing_m:g} m, "
+        f"{n_turns} turns, {path.length_m:.1f} m, {len(path)} sub-waypoints every "
+        f"{path.spacing_m:g} m, "
         f"about {path.length_m / lim.speed_mps / 60:.1f} min at {lim.speed_mps:g} m/s"
     )
     print(
         f"limits: kappa_max {lim.kappa_max_1pm():.4f} 1/m (R_min {1 / lim.kappa_max_1pm():.1f} m), "
-        f"sigma {lim.sharpness_1pm2():.4f} 1/m^2, threshold angle {lim.threshold_angle_rad():.4f} rad"
+        f"sigma {lim.sharpness_1pm2():.4f} 1/m^2, "
+        f"threshold angle {lim.threshold_angle_rad():.4f} rad"
     )
     for t in path.turns:
         if t.hermite_deviation_m is not None:
             print(
-                f"turn at waypoint {t.waypoint_index}: Hermite fit deviates {t.hermite_deviation_m:.4f} m"
+                f"turn at waypoint {t.waypoint_index}: Hermite fit deviates "
+                f"{t.hermite_deviation_m:.4f} m"
             )
     for note in path.notes:
         print(f"note: {note}")

@@ -76,8 +76,8 @@ def run(args: argparse.Namespace) -> int:
         )
         for sysid, p in sorted(per.items()):
             print(
-                f"  vessel {sysid}: last at t={p['t_s']:.1f} s  x={p['x_m']:.2f} y={p['y_m']:.2f} m  "
-                f"sigma={p['sigma_pos_m']:.2f} m"
+                f"  vessel {sysid}: last at t={p['t_s']:.1f} s  x={p['x_m']:.2f} y={p['y_m']:.2f} "
+                f"m  sigma={p['sigma_pos_m']:.2f} m"
             )
     return 0
 
@@ -96,7 +96,8 @@ def _standard_tlog(args: argparse.Namespace, cfg) -> int:
         time_scale=args.time_scale,
     )
     print(
-        f"{summary.total} standard messages from {summary.states} fused states of {args.tlog} to {args.standard_tlog}"
+        f"{summary.total} standard messages from {summary.states} fused states of {args.tlog} to "
+        f"{args.standard_tlog}"
     )
     for vid, per in sorted(summary.messages.items()):
         print(f"  vessel {vid}: " + ", ".join(f"{n} {name}" for name, n in per.items()))

@@ -26,14 +26,14 @@ gives boat ``N`` its own key from ``DIR/N.key``: with both given, the fleet key 
 the GCS's broadcasts (beacon, join window) to that boat; a boat without a file there keeps the
 fleet key. While a rotation lasts (``oceano keys rotate FILE`` left ``FILE.prev``) the previous
 key verifies too; SIGHUP reads the files again (the new key signs at once; after ``oceano keys
-retire FILE`` the old one is refused): send it to the GCS first, then to the boats. ``--sign-telemetry`` signs what the
-boats send too (the GCS accepts unsigned telemetry by default). Without a key the boats accept
-everything, as stock clients (MAVSDK, QGC without signing) expect. Timestamps are judged against
-the wall clock's UTC: ``--signing-max-lead S`` (default 10; ``none``: no bound) refuses a signed
-frame dated more than S seconds ahead (``rejected_future``), and ``--signing-window S`` (default
-10) is how old the first frame of a new stream (after a reboot, or after the GCS-loss failsafe
-forgot a stream that led the clock, ``signing_unlocks``) may be. Both are wall seconds, whatever
-``--speed``: the GCS signs with the wall clock too.
+retire FILE`` the old one is refused): send it to the GCS first, then to the boats.
+``--sign-telemetry`` signs what the boats send too (the GCS accepts unsigned telemetry by default).
+Without a key the boats accept everything, as stock clients (MAVSDK, QGC without signing) expect.
+Timestamps are judged against the wall clock's UTC: ``--signing-max-lead S`` (default 10; ``none``:
+no bound) refuses a signed frame dated more than S seconds ahead (``rejected_future``), and
+``--signing-window S`` (default 10) is how old the first frame of a new stream (after a reboot, or
+after the GCS-loss failsafe forgot a stream that led the clock, ``signing_unlocks``) may be. Both
+are wall seconds, whatever ``--speed``: the GCS signs with the wall clock too.
 """
 
 from __future__ import annotations
@@ -172,7 +172,8 @@ _NO_BOUND = "none"
 
 
 def _lead_s(text: str) -> float | str:
-    """``--signing-max-lead``: seconds, or ``none`` (kept as the marker, resolved in :func:`run`)."""
+    """``--signing-max-lead``: seconds, or ``none`` (kept as the marker, resolved in
+    :func:`run`)."""
     if text.strip().lower() == _NO_BOUND:
         return _NO_BOUND
     try:
@@ -182,7 +183,8 @@ def _lead_s(text: str) -> float | str:
 
 
 def _signing_config(args: argparse.Namespace) -> dict:
-    """The VehicleConfig fields the signing options set; unset options keep VehicleConfig's defaults."""
+    """The VehicleConfig fields the signing options set; unset options keep VehicleConfig's
+    defaults."""
     fields = {}
     if args.signing_max_lead is not None:
         fields["signing_max_lead_s"] = (
@@ -245,7 +247,10 @@ def _rekey(sim, args: argparse.Namespace) -> str:
         if keys and core.verifier is not None:
             core.rekey(keys, broadcast)
     overlap = sum(kp[1] is not None for kp in (fleet, *boats.values()) if kp)
-    return f"oceano sim: signing keys loaded: {len(boats)} boat key(s), {overlap} previous key(s) still verify"
+    return (
+        f"oceano sim: signing keys loaded: {len(boats)} boat key(s), {overlap} previous key(s) "
+        "still verify"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

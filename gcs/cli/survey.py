@@ -129,16 +129,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano survey: {exc}", file=sys.stderr)
         return 1
     print(
-        f"{area.name or area.source}: {len(lines)} lines, swath {swath:.1f} m, spacing {lines.spacing_m:.1f} m, "
-        f"heading {compass_deg(lines.heading_rad) % 180:.1f}° from north"
+        f"{area.name or area.source}: {len(lines)} lines, swath {swath:.1f} m, spacing "
+        f"{lines.spacing_m:.1f} m, heading {compass_deg(lines.heading_rad) % 180:.1f}° from north"
     )
     for b in plan.boats:
         print(
-            f"  boat {b.vessel}: {len(b.visits)} lines, {b.length_m / 1000:.2f} km, {b.duration_s / 60:.1f} min"
+            f"  boat {b.vessel}: {len(b.visits)} lines, {b.length_m / 1000:.2f} km, "
+            f"{b.duration_s / 60:.1f} min"
         )
     print(
-        f"makespan {plan.makespan_s / 60:.1f} min ({plan.method}); equal split {plan.equal_split_s / 60:.1f} min; "
-        f"lower bound {plan.lower_bound_s / 60:.1f} min"
+        f"makespan {plan.makespan_s / 60:.1f} min ({plan.method}); equal split "
+        f"{plan.equal_split_s / 60:.1f} min; lower bound {plan.lower_bound_s / 60:.1f} min"
     )
     if args.out:
         files = write_plan(plan, area.origin, args.out)
@@ -172,20 +173,23 @@ def _report(args: argparse.Namespace) -> int:
         fig = report_figures(book)
         c = fig["counts"]
         print(
-            f"survey {book.survey_id}: {fig['coverage_pct']:.2f} % covered, lines {c['done']} done, "
-            f"{c['running']} running, {c['partial']} partial, {c['pending']} pending; {fig['holidays']} holidays "
-            f"({fig['holiday_m2']:.0f} m²); {fig['reallocations']} allocations"
+            f"survey {book.survey_id}: {fig['coverage_pct']:.2f} % covered, lines {c['done']} "
+            f"done, {c['running']} running, {c['partial']} partial, {c['pending']} pending; "
+            f"{fig['holidays']} holidays ({fig['holiday_m2']:.0f} m²); "
+            f"{fig['reallocations']} allocations"
         )
         for vid, b in fig["boats"].items():
             print(
-                f"  boat {vid}: {b['track_m'] / 1000:.2f} km of track, lines {', '.join(b['lines']) or '-'}"
+                f"  boat {vid}: {b['track_m'] / 1000:.2f} km of track, lines "
+                f"{', '.join(b['lines']) or '-'}"
             )
         for lid, ln in fig["lines"].items():
             xt = ln["cross_track"]
             print(
                 f"  line {lid}: {ln['state']}, {ln['covered_pct']:.1f} %"
                 + (
-                    f", cross-track mean {xt['mean_m']:+.2f} m rms {xt['rms_m']:.2f} m max {xt['max_m']:.2f} m"
+                    f", cross-track mean {xt['mean_m']:+.2f} m rms {xt['rms_m']:.2f} m max "
+                    f"{xt['max_m']:.2f} m"
                     if xt.get("n")
                     else ""
                 )

@@ -57,7 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=20.0,
         metavar="HZ",
-        help="most updates a second to one browser; between them the latest value wins (default 20)",
+        help=(
+            "most updates a second to one browser; between them the latest value wins (default 20)"
+        ),
     )
     parser.add_argument(
         "--wait",
@@ -136,8 +138,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if host not in ("127.0.0.1", "::1", "localhost"):
         print(
-            f"oceano web: listening on {host}: logins and the token cross the network in plain HTTP; "
-            f"put TLS in front (browsers must name an --allow-host)",
+            f"oceano web: listening on {host}: logins and the token cross the network in plain "
+            "HTTP; put TLS in front (browsers must name an --allow-host)",
             file=sys.stderr,
         )
     opts = WebOptions(

@@ -32,7 +32,8 @@ def _path_id(state: dict) -> int:
 
 
 def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """The fused states the GCS wrote (``oceano.state/1`` lines of states.jsonl), per vessel, as arrays.
+    """The fused states the GCS wrote (``oceano.state/1`` lines of states.jsonl), per vessel, as
+    arrays.
 
     Per vessel: ``t_s``, ``x_m``, ``y_m``, ``sigma_pos_m``, ``wall_s``, ``path_id`` (the path the
     state was on, -1 before any) and ``finished`` (the state says that path is finished) arrays,
@@ -66,7 +67,8 @@ def load_states(path: Path) -> dict[int, dict[str, np.ndarray]]:
 
 
 def load_truth(path: Path) -> dict[int, dict[str, np.ndarray]]:
-    """Truth written by ``oceano sim --truth-out FILE.npz`` (keys ``t_s_<sysid>``, ``x_m_<sysid>``, ...)."""
+    """Truth written by ``oceano sim --truth-out FILE.npz`` (keys ``t_s_<sysid>``, ``x_m_<sysid>``,
+    ...)."""
     data = np.load(path)
     out: dict[int, dict[str, np.ndarray]] = {}
     for sysid in data["sysids"]:
@@ -152,7 +154,8 @@ def _rmse(err: np.ndarray) -> float:
 
 
 def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> np.ndarray:
-    """Distance (m) of each point of ``track`` (``t_s``, ``x_m``, ``y_m``) from the truth at its time."""
+    """Distance (m) of each point of ``track`` (``t_s``, ``x_m``, ``y_m``) from the truth at its
+    time."""
     tx = np.interp(track["t_s"], truth["t_s"], truth["x_m"])
     ty = np.interp(track["t_s"], truth["t_s"], truth["y_m"])
     return np.hypot(track["x_m"] - tx, track["y_m"] - ty)
@@ -275,7 +278,8 @@ def load_paths(path: Path) -> dict[int, dict[str, np.ndarray]]:
     return {sysid: list(by_id.values())[-1] for sysid, by_id in load_path_history(path).items()}
 
 
-#: Relay figures that are durations (wall s → simulated s: times the speed-up) and rates (divided by it).
+#: Relay figures that are durations (wall s → simulated s: times the speed-up) and rates (divided by
+#: it).
 _LINK_DURATIONS = ("elapsed_s", "airtime_s", "busy_s")
 _LINK_RATES = ("throughput_bytes_per_s", "capacity_bytes_per_s")
 
@@ -317,8 +321,9 @@ def summarise(
 ) -> dict:
     """The summary of a run in ``cfg.out``.
 
-    ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``, ``terminated``); ``simulated_s``
-    is the simulated time the boats actually ran (the longest true track), ``duration_s`` the limit.
+    ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``, ``terminated``);
+    ``simulated_s`` is the simulated time the boats actually ran (the longest true track),
+    ``duration_s`` the limit.
     """
     out: dict = {
         "boats": {},

@@ -26,12 +26,13 @@ class DemoConfig:
     mavlink_out_port: int | None = None  # where MAVLink out goes (udpout); None: a free port
     spacing_m: float = 2.0
     offsets_m: tuple[tuple[float, float], ...] = field(default=())
-    standard_boats: int = (
-        0  # stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK
-    )
-    survey: bool = False  # the Limfjord survey area shared by the boats, the last one dropped (gcs.demo.survey)
+    # Stock ArduPilot boats (oceano sim --standard-only) driven through MAVSDK.
+    standard_boats: int = 0
+    # The Limfjord survey area shared by the boats, the last one dropped (gcs.demo.survey).
+    survey: bool = False
     # A run longer than a mission (benchmarks/soak.py --demo): a boat that finished is assigned its
-    # mission again (gcs.demo.reassign), so only duration_s ends the run; files as a season keeps them.
+    # mission again (gcs.demo.reassign), so only duration_s ends the run; files as a season keeps
+    # them.
     reassign: bool = False
     truth: bool = (
         True  # the boats keep their true track (truth.npz, the RMSE): it grows with the run

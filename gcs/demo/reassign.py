@@ -1,4 +1,5 @@
-"""The demo's operator for runs longer than a mission: a boat that finished is sent its mission again.
+"""The demo's operator for runs longer than a mission: a boat that finished is sent its mission
+again.
 
 A fleet's operator gives a boat a new mission when it is done; a day-long demo
 (:attr:`gcs.demo.DemoConfig.reassign`, ``benchmarks/soak.py --demo``) does the same through the
@@ -47,15 +48,16 @@ class Reassigner:
         self._bus = None
 
     def poll(self, latest: Mapping[int, dict], sim_t_s: float) -> list[int]:
-        """Assign again every finished boat of ``latest`` (system id -> its latest state) that is due;
-        returns their system ids."""
+        """Assign again every finished boat of ``latest`` (system id -> its latest state) that is
+        due; returns their system ids."""
         due = self.due(latest, sim_t_s)
         for sysid in due:
             self._send(sysid)
         return due
 
     def due(self, latest: Mapping[int, dict], sim_t_s: float) -> list[int]:
-        """The boats of ``latest`` to assign again now (no I/O); they count as sent at ``sim_t_s``."""
+        """The boats of ``latest`` to assign again now (no I/O); they count as sent at
+        ``sim_t_s``."""
         due = []
         for sysid, state in latest.items():
             if sysid not in self.offsets_m:

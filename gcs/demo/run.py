@@ -78,7 +78,8 @@ def boat_offset(i: int) -> tuple[float, float]:
 
 
 def mission_offset(cfg: DemoConfig, i: int) -> tuple[float, float]:
-    """Boat i's (0-based) shift of the mission (m, east and north): the configuration's, else :func:`boat_offset`."""
+    """Boat i's (0-based) shift of the mission (m, east and north): the configuration's, else
+    :func:`boat_offset`."""
     return cfg.offsets_m[i] if i < len(cfg.offsets_m) else boat_offset(i)
 
 
@@ -220,7 +221,8 @@ class Processes:
         self, name: str | None = None, timeout_s: float = 15.0, but: str | None = None
     ) -> None:
         """SIGINT to ``name`` (None: every process but ``but``, all at once, so that the stop takes
-        as long as the slowest rather than their sum), then SIGKILL to any still there after ``timeout_s``."""
+        as long as the slowest rather than their sum), then SIGKILL to any still there after
+        ``timeout_s``."""
         chosen = [
             (n, proc, log)
             for n, proc, log in reversed(self.procs)
@@ -252,7 +254,8 @@ class Processes:
         return any(n in names and proc.poll() is not None for n, proc, _ in self.procs)
 
     def kill_all(self) -> None:
-        """SIGKILL to every process still running (an abort: nothing is waited for but their end)."""
+        """SIGKILL to every process still running (an abort: nothing is waited for but their
+        end)."""
         for _, proc, log in reversed(self.procs):
             if proc.poll() is None:
                 try:
@@ -265,7 +268,8 @@ class Processes:
 
 
 class _TableReader:
-    """The latest table of a console process whose stdout is a pipe (frames end with a blank line)."""
+    """The latest table of a console process whose stdout is a pipe (frames end with a blank
+    line)."""
 
     def __init__(self, proc: subprocess.Popen) -> None:
         self.latest: str | None = None
@@ -415,7 +419,8 @@ def _tcp_free(port: int) -> bool:
 
 
 def _check_port_free(port: int) -> None:
-    """Refuse, before anything starts, a Zenoh port another router (Zenoh's default is 7447) holds."""
+    """Refuse, before anything starts, a Zenoh port another router (Zenoh's default is 7447)
+    holds."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         try:
             s.bind(("127.0.0.1", port))
@@ -429,7 +434,8 @@ def _check_port_free(port: int) -> None:
 def _run(
     cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest
 ) -> tuple[str, dict[int, dict]]:
-    """Start the processes and watch the states until the end; returns how it ended and the last states."""
+    """Start the processes and watch the states until the end; returns how it ended and the last
+    states."""
     gcs_port, boats_port = free_udp_port(), free_udp_port()
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
     std_gcs_port, std_boats_port = (
@@ -663,13 +669,15 @@ def _watch(
             reassign.poll(latest, sim_t)
         elif watch is None and len(progress.boats) == n_all and progress.finished == n_all:
             log(
-                f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} simulated s"
+                f"{'the boat' if n_all == 1 else f'all {n_all} boats'} finished after {sim_t:.0f} "
+                "simulated s"
             )
             return "finished", latest
         if stop.is_set():
             log(
-                f"{stop.how} after {sim_t:.0f} simulated s: stopping the fleet, then writing the summary "
-                f"({'Ctrl-C' if stop.how == 'interrupted' else 'the same signal'} again aborts)"
+                f"{stop.how} after {sim_t:.0f} simulated s: stopping the fleet, then writing the "
+                f"summary ({'Ctrl-C' if stop.how == 'interrupted' else 'the same signal'} "
+                "again aborts)"
             )
             return stop.how, latest
         if procs.exited("sim", "sim_std") or time.monotonic() - t_sim0 > wall_limit_s:

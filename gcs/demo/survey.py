@@ -1,4 +1,5 @@
-"""``oceano demo --survey``: the bundled Limfjord survey area, shared by the demo's boats, one dropped.
+"""``oceano demo --survey``: the bundled Limfjord survey area, shared by the demo's boats, one
+dropped.
 
 The GCS gets a ``[survey]`` table (the bundled ``limfjord`` area, every demo boat) and a state DB
 instead of missions. The last boat runs in a process of its own (``sim_drop``), stopped once the
@@ -85,7 +86,8 @@ class SurveyWatch:
 
 
 def write_report(cfg: DemoConfig, log) -> dict | None:
-    """``survey.png`` and ``survey.json`` of the final record in ``cfg.out``; the figures, or None."""
+    """``survey.png`` and ``survey.json`` of the final record in ``cfg.out``; the figures, or
+    None."""
     from gcs.survey.report import plot_report, report_figures
 
     book = read_book(cfg.out)
@@ -100,8 +102,9 @@ def write_report(cfg: DemoConfig, log) -> dict | None:
         log(f"survey plot failed: {exc}")
     c = fig["counts"]
     log(
-        f"survey: {fig['coverage_pct']:.2f} % covered, {c['done']} of {len(book.lines)} lines done, "
-        f"{fig['holidays']} holidays, {fig['reallocations']} allocations; report {cfg.out / 'survey.png'}"
+        f"survey: {fig['coverage_pct']:.2f} % covered, {c['done']} of {len(book.lines)} lines "
+        f"done, {fig['holidays']} holidays, {fig['reallocations']} allocations; report "
+        f"{cfg.out / 'survey.png'}"
     )
     return fig
 

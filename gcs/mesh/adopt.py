@@ -7,7 +7,8 @@ id, so the boats' periodic PATH_ACKs (current index, held end) keep its progress
 the boat is; nothing is sent while it stands by. :func:`take_over` makes each network's plan
 anew (a fresh plan id), so the first cycles after the takeover carry the setup and then only
 the windows past what each boat acknowledged holding. Sans-IO (this module imports no I/O): both
-work on a :class:`gcs.core.GcsCore`'s tables and return its actions; :mod:`gcs.mesh.watch` calls them.
+work on a :class:`gcs.core.GcsCore`'s tables and return its actions; :mod:`gcs.mesh.watch` calls
+them.
 """
 
 from __future__ import annotations
@@ -82,7 +83,8 @@ def adopt_path(core, payload: dict) -> list[Action]:
 
 
 def take_over(core, now_s: float) -> list[Action]:
-    """This core starts transmitting: every network is replanned (its next cycle sends the setup)."""
+    """This core starts transmitting: every network is replanned (its next cycle sends the
+    setup)."""
     for ch in core.channels.values():
         ch.ask_replan(now_s)
     held = {vid: v.path.held_end for vid, v in core.vessels.items() if v.path is not None}

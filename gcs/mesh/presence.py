@@ -155,13 +155,15 @@ class Presence:
             c = taken.get(n)
             if c is not None:
                 raise NetworkClaimed(
-                    f"network {n}: already owned by GCS {c.name!r} (term {c.term}) on fleet {self.fleet!r}; "
-                    f"GCS {self.name!r} refuses to serve it (another --link network, or --standby-for {c.name})"
+                    f"network {n}: already owned by GCS {c.name!r} (term {c.term}) on fleet "
+                    f"{self.fleet!r}; GCS {self.name!r} refuses to serve it "
+                    f"(another --link network, or --standby-for {c.name})"
                 )
         return taken
 
     def claim(self, networks: Iterable[int], term: int) -> None:
-        """Declare this GCS's claims of ``networks`` in ``term`` (replacing older claims of them)."""
+        """Declare this GCS's claims of ``networks`` in ``term`` (replacing older claims of
+        them)."""
         for n in sorted(set(networks)):
             token = self.session.liveliness().declare_token(
                 claim_key(self.fleet, self.name, n, term)

@@ -1,4 +1,5 @@
-"""The bus side of this GCS's :class:`~gcs.mesh.role.MeshRole`: its tokens, the others' events, a standby's path feed.
+"""The bus side of this GCS's :class:`~gcs.mesh.role.MeshRole`: its tokens, the others' events, a
+standby's path feed.
 
 :class:`MeshShell` is the thin I/O around the role: the :class:`~gcs.mesh.presence.Presence`
 tokens, the standby's subscription to the primary's ``oceano.path/1`` payloads, and the events
@@ -34,7 +35,8 @@ class MeshShell:
         return self.role.name
 
     def open(self) -> list[str]:
-        """Join: refuse networks another GCS owns (:class:`NetworkClaimed`), claim them, or stand by.
+        """Join: refuse networks another GCS owns (:class:`NetworkClaimed`), claim them, or stand
+        by.
 
         Returns what to tell the person running it (a standby whose primary is not on the bus yet).
         """
@@ -47,8 +49,8 @@ class MeshShell:
                 self.bus.session, self.bus.fleet, self.timeout_s
             ):
                 notes.append(
-                    f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it appears, "
-                    "and taking over only once it has gone"
+                    f"GCS {role.standby_for!r} is not on the bus (yet): standing by until it "
+                    "appears, and taking over only once it has gone"
                 )
             self._path_sub = self.bus.session.declare_subscriber(
                 every_vessel(self.bus.fleet, "path"), lambda s: self._on_path(s.payload.to_bytes())

@@ -1,7 +1,8 @@
-"""The mesh's news carried out on the service's loop: a takeover, a fence, a conflict, a standby's paths.
+"""The mesh's news carried out on the service's loop: a takeover, a fence, a conflict, a standby's
+paths.
 
-:class:`MeshWatch` is what :class:`gcs.service.shell.GcsService` calls once a tick when it runs among
-other GCS processes: it drains what the :class:`~gcs.mesh.shell.MeshShell` heard and its role
+:class:`MeshWatch` is what :class:`gcs.service.shell.GcsService` calls once a tick when it runs
+among other GCS processes: it drains what the :class:`~gcs.mesh.shell.MeshShell` heard and its role
 decided, installs the primary's paths while this GCS stands by (:func:`gcs.mesh.adopt.adopt_path`),
 and on a takeover replans every network (:func:`~gcs.mesh.adopt.take_over`), declares the
 vessels alive and publishes their latest values, since this GCS now speaks for the fleet.
@@ -50,7 +51,8 @@ class MeshWatch:
 
     @property
     def listening(self) -> bool:
-        """A standby, or a GCS fenced off all its networks: it says nothing of vessels on the bus."""
+        """A standby, or a GCS fenced off all its networks: it says nothing of vessels on the
+        bus."""
         return self.mesh.role.listening
 
     def step(self, now_s: float) -> None:
@@ -99,7 +101,8 @@ class MeshWatch:
                         self.publish(p)
             elif isinstance(ev, Fenced):
                 log.error(
-                    "GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting there",
+                    "GCS %r claims network %d in term %d (ours: %d): this GCS stops transmitting "
+                    "there",
                     ev.claim.name,
                     ev.claim.network,
                     ev.claim.term,

@@ -11,8 +11,8 @@ vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*
 so the table can say which fleets are there: a console started with the wrong ``--fleet``
 says so instead of showing an empty table. With several GCS processes on the mesh
 (:mod:`gcs.bus.claims`), :meth:`FleetView.gcs_token` follows their claims: the table names the GCS
-that owns each vessel and lists the latest takeovers under it. :class:`ConsoleFeed` takes the events of a
-:class:`gcs.bus.FleetWatch` (the console's zenoh side) and says what to print and what to
+that owns each vessel and lists the latest takeovers under it. :class:`ConsoleFeed` takes the events
+of a :class:`gcs.bus.FleetWatch` (the console's zenoh side) and says what to print and what to
 query again; ``oceano console`` only moves events and lines between the two.
 """
 
@@ -215,7 +215,8 @@ class FleetView:
         return True
 
     def survey_lines(self) -> list[str]:
-        """One line per survey: coverage %, line states (done/running/partial/pending), its boats."""
+        """One line per survey: coverage %, line states (done/running/partial/pending), its
+        boats."""
         out = []
         for sid in sorted(self.surveys):
             got = self.surveys[sid]
@@ -276,7 +277,10 @@ class FleetView:
             if previous is None:
                 event = f"network {n}: owned by GCS {now.name!r} (term {now.term})"
             elif previous.name != now.name:
-                event = f"network {n}: GCS {now.name!r} took over from {previous.name!r} (term {now.term})"
+                event = (
+                    f"network {n}: GCS {now.name!r} took over from {previous.name!r} (term "
+                    f"{now.term})"
+                )
             else:
                 event = None  # the same GCS again
             self.last_owner[n] = now

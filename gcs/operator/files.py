@@ -62,7 +62,8 @@ class ReadAhead(FileAccess):
 
 
 def named_files(request: object) -> list[tuple[str, str]]:
-    """The files a command names, as ``(kind, name)``: ``assign mission=``, ``survey area= lines=``."""
+    """The files a command names, as ``(kind, name)``: ``assign mission=``,
+    ``survey area= lines=``."""
     if not isinstance(request, dict):
         return []
     wanted = {"assign": ("mission",), "survey": ("area", "lines")}.get(request.get("verb"), ())
@@ -70,7 +71,8 @@ def named_files(request: object) -> list[tuple[str, str]]:
 
 
 class OperatorFiles:
-    """See the module docstring. ``access``: the folder-bound reader; ``origin``: the fleet's frame."""
+    """See the module docstring. ``access``: the folder-bound reader; ``origin``: the fleet's
+    frame."""
 
     def __init__(
         self,

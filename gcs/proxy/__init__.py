@@ -1,4 +1,5 @@
-"""The GCS as a MAVLink vehicle proxy: every fused vessel as an ArduPilot Rover boat for standard tools.
+"""The GCS as a MAVLink vehicle proxy: every fused vessel as an ArduPilot Rover boat for standard
+tools.
 
 :class:`ProxyCore` (:mod:`gcs.proxy.core`) is the sans-IO core, :class:`CoreFleet`
 (:mod:`gcs.proxy.fleet`) its window on the GCS core, :class:`ProxyEndpoint`

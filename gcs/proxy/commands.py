@@ -64,7 +64,8 @@ def op_name(op: Operate) -> str:
 
 
 def satisfied(v: VesselView, op: Operate, in_flight: list[Operate]) -> bool:
-    """Whether ``v`` already shows what ``op`` asks and no operation ``in_flight`` for it may change that.
+    """Whether ``v`` already shows what ``op`` asks and no operation ``in_flight`` for it may change
+    that.
 
     ArduPilot answers an arm of an armed vehicle, or a change to its own mode, ACCEPTED at once:
     so does the proxy, instead of a radio round trip (2-3 s at 9.6 kbps) queued behind others."""
@@ -96,7 +97,8 @@ def set_mode(vid: int, base_mode: int, custom_mode: int) -> Translation:
 
 
 def goto(vid: int, lat_deg: float, lon_deg: float, to_local: ToLocal) -> Translation:
-    """A guided goto (DO_REPOSITION, or MISSION_ITEM with current=2): a planned path there, in AUTO."""
+    """A guided goto (DO_REPOSITION, or MISSION_ITEM with current=2): a planned path there, in
+    AUTO."""
     if not (
         math.isfinite(lat_deg)
         and math.isfinite(lon_deg)

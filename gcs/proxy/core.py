@@ -104,7 +104,8 @@ class ProxyFleet(Protocol):
     def params(self, vid: int) -> tuple[Param, ...]: ...
 
 
-#: Answered ACCEPTED at once, never IN_PROGRESS (SET_MODE by its message id): see the module docstring.
+#: Answered ACCEPTED at once, never IN_PROGRESS (SET_MODE by its message id): see the module
+#: docstring.
 PROVISIONAL = frozenset(
     {mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_CMD_MISSION_START}
 )
@@ -124,7 +125,8 @@ class Heard:
 
     @property
     def authenticated(self) -> bool | None:
-        """True: a frame passed the signature check; False: valid frames, none signed; None: no frame."""
+        """True: a frame passed the signature check; False: valid frames, none signed; None: no
+        frame."""
         if not self.frames:
             return None
         return any(f.authenticated for f in self.frames)
@@ -271,7 +273,8 @@ class ProxyCore:
 
     # ------------------------------------------------------------------ clients
     def add_client(self, key: Hashable, now_s: float, datagram: bool = True) -> Client:
-        """A client the shell admitted (see :class:`gcs.proxy.shell.ProxyEndpoint`: who may be one)."""
+        """A client the shell admitted (see :class:`gcs.proxy.shell.ProxyEndpoint`: who may be
+        one)."""
         c = self.clients.get(key)
         if c is None:
             c = self.clients[key] = Client(
@@ -298,7 +301,8 @@ class ProxyCore:
         return self.act(self.hear(key, data), now_s)
 
     def hear(self, key: Hashable, data: bytes) -> Heard:
-        """Parse and verify bytes from ``key``, a client or a stranger (a datagram), counting what is refused.
+        """Parse and verify bytes from ``key``, a client or a stranger (a datagram), counting what
+        is refused.
 
         Acts on nothing: :meth:`act` does, once the sender is a client.
         """
@@ -410,7 +414,8 @@ class ProxyCore:
         if msgid == mav.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
             return [self._ftp_nak(client, v, m, src)]
         if msgid == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT:
-            # A position target in GUIDED (as ArduPilot takes it): a goto; the message has no answer.
+            # A position target in GUIDED (as ArduPilot takes it): a goto; the message has no
+            # answer.
             if v.mode == int(RoverMode.GUIDED) and not m.type_mask & _POSITION_IGNORED:
                 t = goto(v.vid, e7_to_deg(m.lat_int), e7_to_deg(m.lon_int), self.fleet.to_local)
                 out = self._start(client, v, t, mav.MAV_CMD_DO_REPOSITION, src, now_s, asked=False)[
@@ -551,7 +556,8 @@ class ProxyCore:
     def _first(
         self, client: Client, v: VesselView, q: Pending, src: tuple[int, int]
     ) -> tuple[int, list[Datagram]]:
-        """What a command in flight is answered now (first, or again to a retry); see the module docstring."""
+        """What a command in flight is answered now (first, or again to a retry); see the module
+        docstring."""
         if not q.asked:
             return mav.MAV_RESULT_IN_PROGRESS, []
         if q.provisional:
@@ -564,7 +570,8 @@ class ProxyCore:
         ]
 
     def _settle(self, now_s: float, wall_s: float) -> list[Datagram]:
-        """Final answers of the operated commands whose outcome is known; IN_PROGRESS again for the rest."""
+        """Final answers of the operated commands whose outcome is known; IN_PROGRESS again for the
+        rest."""
         out, still = [], []
         for q in self.pending:
             done = self._outcome(q, now_s)
@@ -638,8 +645,9 @@ class ProxyCore:
     def _change_speed(
         self, client: Client, v: VesselView, p: tuple, src: tuple[int, int], now_s: float
     ) -> list[Datagram]:
-        """DO_CHANGE_SPEED within the vessel's limit (:func:`gcs.proxy.habits.change_speed`): the speed of
-        the uploaded mission, re-planned from the boat over the waypoints not yet reached."""
+        """DO_CHANGE_SPEED within the vessel's limit (:func:`gcs.proxy.habits.change_speed`): the
+        speed of the uploaded mission, re-planned from the boat over the waypoints not yet
+        reached."""
         s, path = self._session(v.vid), self.fleet.path(v.vid)
         result, why, speed_mps = change_speed(
             p, prm.value_of(self.fleet.params(v.vid), "CRUISE_SPEED")
@@ -724,7 +732,8 @@ class ProxyCore:
     def _plan_upload(
         self, s: ClientMission, v: VesselView, items: tuple[MissionItem, ...], now_s: float
     ) -> str | None:
-        """Give the planner an uploaded mission's waypoints (item 0 is home); the reason if refused."""
+        """Give the planner an uploaded mission's waypoints (item 0 is home); the reason if
+        refused."""
         nav = [it for it in items if it.seq >= 1 and it.command == _NAV and it.frame in _GLOBAL]
         if not nav:
             s.nav_seqs, s.marks, s.path_id, s.reached = [], [], None, 0
@@ -734,7 +743,8 @@ class ProxyCore:
     def _assign(
         self, s: ClientMission, v: VesselView, nav: list[MissionItem], now_s: float
     ) -> str | None:
-        """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if refused."""
+        """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if
+        refused."""
         wps = np.array([self.fleet.to_local(e7_to_deg(it.x), e7_to_deg(it.y)) for it in nav])
         request = {"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}
         if s.speed_mps is not None:
@@ -749,7 +759,8 @@ class ProxyCore:
         return None
 
     def _progress(self, v: VesselView) -> VesselView:
-        """The view with its mission's item counts, from the uploaded mission and the path's progress."""
+        """The view with its mission's item counts, from the uploaded mission and the path's
+        progress."""
         s = self.sessions.get(v.vid)
         if s is None or not s.missions.items:
             return v
@@ -783,7 +794,8 @@ class ProxyCore:
         return out
 
     def _mission_ends(self, modes: dict[int, int | None], now_s: float) -> None:
-        """HOLD where an uploaded mission ended in AUTO, as ArduPilot Rover does (MIS_DONE_BEHAVE 0)."""
+        """HOLD where an uploaded mission ended in AUTO, as ArduPilot Rover does (MIS_DONE_BEHAVE
+        0)."""
         for vid, s in self.sessions.items():
             if vid in modes and ends_in_hold(
                 self.fleet.path(vid), s.path_id, modes[vid], s.held_path_id

@@ -24,7 +24,8 @@ from .telemetry import VesselView
 
 
 def vessel_view(core: GcsCore, v: Vessel, state: dict | None) -> VesselView:
-    """Vessel ``v`` of ``core`` as the proxy shows it, at ``state`` (an ``oceano.state/1`` payload; None: no fix)."""
+    """Vessel ``v`` of ``core`` as the proxy shows it, at ``state`` (an ``oceano.state/1`` payload;
+    None: no fix)."""
     origin = core.config.origin
     rec = core.registry.vessels.get(v.vid)
     base = {
@@ -81,7 +82,8 @@ class CoreFleet:
         return vessel_id(self.network, sysid)
 
     def command(self, request: dict, now_s: float) -> dict:
-        """Run an operator verb (raises :class:`gcs.errors.CommandError`); its actions are carried out."""
+        """Run an operator verb (raises :class:`gcs.errors.CommandError`); its actions are carried
+        out."""
         result, actions = self.core.command(request, now_s)
         self.execute(actions)
         return result
@@ -92,7 +94,8 @@ class CoreFleet:
         return len(v.commands.results) if v is not None and v.commands is not None else 0
 
     def radio_result(self, vid: int, mark: int, command: int) -> int | None:
-        """The boat's MAV_RESULT for ``command`` since ``mark`` (-1: unacknowledged after the retries)."""
+        """The boat's MAV_RESULT for ``command`` since ``mark`` (-1: unacknowledged after the
+        retries)."""
         v = self.core.vessels.get(vid)
         if v is None or v.commands is None:
             return None

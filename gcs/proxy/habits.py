@@ -74,11 +74,12 @@ def ends_in_hold(
     mode: int | None,
     held_path_id: int | None,
 ) -> bool:
-    """Whether the GCS should now put the vessel in HOLD: its uploaded mission's path is finished in AUTO.
+    """Whether the GCS should now put the vessel in HOLD: its uploaded mission's path is finished in
+    AUTO.
 
-    ``path`` is ``(path_id, current_index, total, finished)`` of the vessel's path, ``mission_path_id``
-    the path the uploaded mission became, ``held_path_id`` the path already ended so (once each: an
-    operator who switches back to AUTO at the end is obeyed)."""
+    ``path`` is ``(path_id, current_index, total, finished)`` of the vessel's path,
+    ``mission_path_id`` the path the uploaded mission became, ``held_path_id`` the path already
+    ended so (once each: an operator who switches back to AUTO at the end is obeyed)."""
     return (
         path is not None
         and mission_path_id is not None

@@ -47,9 +47,10 @@ def proxy_signings(
         if out.signing_key is None:
             if fleet_key is not None or vessel_keys:
                 raise ConfigError(
-                    f"{where} ({out.url}): the GCS signs its links (signing_key / signing_key_dir) but this "
-                    f"MAVLink out has no signing_key: give the operators their own key (oceano keys create "
-                    f"operators.key; [mavlink_out] signing_key or --mavlink-out-key)"
+                    f"{where} ({out.url}): the GCS signs its links (signing_key / signing_key_dir) "
+                    "but this MAVLink out has no signing_key: give the operators their own key "
+                    "(oceano keys create operators.key; [mavlink_out] signing_key or "
+                    "--mavlink-out-key)"
                 )
             out_signings.append(None)
             continue

@@ -32,7 +32,8 @@ MAX_UNSIGNED = (
     8  # with signing: unsigned (read-only) peers at most, so signed ones always have room
 )
 SILENCE_S = 5.0  # a peer's five missed 1 Hz heartbeats: it is forgotten
-ACTIVE_S = 1.5  # a peer heard within this is never evicted for a newcomer (one heartbeat period and a half)
+# A peer heard within this is never evicted for a newcomer (one heartbeat period and a half).
+ACTIVE_S = 1.5
 
 
 Peer = tuple[str, int]
@@ -45,7 +46,8 @@ class PeerAdmitted:
 
 @dataclass(frozen=True)
 class PeerRefused:
-    """No valid MAVLink frame in the datagram, not signed, or the table (or the host's share) full of active peers."""
+    """No valid MAVLink frame in the datagram, not signed, or the table (or the host's share) full
+    of active peers."""
 
     peer: Peer
     reason: str
@@ -143,7 +145,8 @@ class PeerTable:
         return peer in self._trusted
 
     def receive(self, peer: Peer, data: bytes, now_s: float) -> list[PeerEvent]:
-        """A datagram from ``peer`` at ``now_s``, judged by its checksums alone (an endpoint without signing)."""
+        """A datagram from ``peer`` at ``now_s``, judged by its checksums alone (an endpoint without
+        signing)."""
         return self.offer(
             peer,
             False if any(isinstance(e, Frame) for e in self._parser.feed(data)) else None,
@@ -189,11 +192,13 @@ class PeerTable:
         return self._add(peer, now_s, events)
 
     def _unsigned(self) -> list[Peer]:
-        """The peers not admitted by an authenticated frame (every peer of a table without signing)."""
+        """The peers not admitted by an authenticated frame (every peer of a table without
+        signing)."""
         return [p for p in self._last if p not in self._trusted]
 
     def _admit_trusted(self, peer: Peer, now_s: float) -> list[PeerEvent]:
-        """A signed newcomer: the stalest unsigned peer makes room, else the quietest signed one if silent."""
+        """A signed newcomer: the stalest unsigned peer makes room, else the quietest signed one if
+        silent."""
         events: list[PeerEvent] = []
         if len(self._last) >= self.max_peers:
             unsigned = self._unsigned()

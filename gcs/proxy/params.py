@@ -89,7 +89,8 @@ def value_message(params: tuple[Param, ...], index: int) -> mav.MAVLink_param_va
 def refusal(
     src: tuple[int, int], name: str, index: int, error: int
 ) -> mav.MAVLink_param_error_message:
-    """PARAM_ERROR to the client ``src`` (system, component) about ``name`` (or ``index``, -1: by name)."""
+    """PARAM_ERROR to the client ``src`` (system, component) about ``name`` (or ``index``, -1: by
+    name)."""
     return mav.MAVLink_param_error_message(
         src[0], src[1], name[:16].encode("ascii", "replace"), index, error
     )
@@ -120,7 +121,8 @@ def answer(
     src: tuple[int, int],
     set_param: Callable[[str, float], tuple[Param, ...]],
 ) -> ParamAnswer:
-    """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET ``m`` from client ``src`` (system, component).
+    """PARAM_REQUEST_LIST, PARAM_REQUEST_READ or PARAM_SET ``m`` from client ``src`` (system,
+    component).
 
     ``set_param(name, value)`` carries out a set of a :data:`SETTABLE` one and returns the new
     table, or raises :class:`gcs.errors.CommandError` (the value refused)."""

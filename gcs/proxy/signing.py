@@ -82,7 +82,8 @@ READ_ONLY_COMMANDS = frozenset(
 
 
 def read_only(ev: Frame) -> bool:
-    """Whether frame ``ev`` only asks to read (what an unsigned client may when ``read_only_unsigned``)."""
+    """Whether frame ``ev`` only asks to read (what an unsigned client may when
+    ``read_only_unsigned``)."""
     if ev.msgid in (mav.MAVLINK_MSG_ID_COMMAND_LONG, mav.MAVLINK_MSG_ID_COMMAND_INT):
         return ev.message.command in READ_ONLY_COMMANDS
     return ev.msgid in READ_ONLY_MESSAGES

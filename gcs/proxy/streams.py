@@ -58,7 +58,8 @@ class ClientStreams:
         return mav.MAV_RESULT_ACCEPTED
 
     def request_stream(self, stream_id: int, rate_hz: int, start: bool) -> bool:
-        """REQUEST_DATA_STREAM (no answer in the protocol); False for a group the proxy does not have."""
+        """REQUEST_DATA_STREAM (no answer in the protocol); False for a group the proxy does not
+        have."""
         group = STREAM_GROUPS.get(stream_id)
         if group is None:
             return False

@@ -46,7 +46,8 @@ class DialectInstallError(GcsError, OSError):
 
 @dataclass(frozen=True)
 class Change:
-    """One file of an install or uninstall: its path and what was done (wrote, kept, removed, left)."""
+    """One file of an install or uninstall: its path and what was done (wrote, kept, removed,
+    left)."""
 
     path: Path
     action: str
@@ -68,7 +69,8 @@ def _sha(data: bytes) -> str:
 
 
 def _sources() -> tuple[dict[str, bytes], dict[str, bytes]]:
-    """``(ours, includes)``: file name -> bytes of the module and XML, and of the XML they include."""
+    """``(ours, includes)``: file name -> bytes of the module and XML, and of the XML they
+    include."""
     from dialect.generate import DIALECT_DIR, PYTHON_OUT, XML_PATH
 
     ours = {"oceano.py": PYTHON_OUT.read_bytes(), "oceano.xml": XML_PATH.read_bytes()}
@@ -94,7 +96,8 @@ def _folder(target: str | Path | None) -> Path:
 
 
 def _manifest(folder: Path) -> dict[str, str]:
-    """The recorded files (path relative to ``folder`` -> SHA-256); empty when nothing was installed."""
+    """The recorded files (path relative to ``folder`` -> SHA-256); empty when nothing was
+    installed."""
     path = folder / MANIFEST
     try:
         record = json.loads(path.read_bytes())
@@ -133,7 +136,8 @@ def _save_manifest(folder: Path, files: dict[str, str]) -> None:
 
 
 def install(target: str | Path | None = None) -> list[Change]:
-    """Install the dialect into ``target`` (a pymavlink ``dialects`` folder; None: the installed one)."""
+    """Install the dialect into ``target`` (a pymavlink ``dialects`` folder; None: the installed
+    one)."""
     folder = _folder(target)
     recorded = _manifest(folder)
     ours, includes = _sources()
@@ -165,7 +169,8 @@ def install(target: str | Path | None = None) -> list[Change]:
             _write(folder / rel, data)
             recorded[rel] = _sha(data)
             changes.append(Change(folder / rel, "wrote"))
-    finally:  # a write that fails (no permission, a full disk) still leaves what was written uninstallable
+    finally:
+        # A failed write (no permission, a full disk) still leaves what was written uninstallable.
         _save_manifest(folder, recorded)
     return sorted(changes, key=lambda c: str(c.path))
 

@@ -1,4 +1,5 @@
-"""pymavlink's log tools (``mavlogdump``, ``mavgraph``) with the oceano dialect, by a documented route.
+"""pymavlink's log tools (``mavlogdump``, ``mavgraph``) with the oceano dialect, by a documented
+route.
 
 pymavlink's tools take ``--dialect NAME`` and import ``pymavlink.dialects.v20.NAME`` (v10
 without ``MAVLINK20`` in the environment), or generate it from an XML file inside the pymavlink
@@ -44,7 +45,8 @@ def register_dialect() -> None:
 
 
 def run_tool(tool: str, argv: Sequence[str]) -> int:
-    """Run ``tool`` (a key of :data:`TOOLS`) with ``--dialect oceano`` and ``argv``; its exit status."""
+    """Run ``tool`` (a key of :data:`TOOLS`) with ``--dialect oceano`` and ``argv``; its exit
+    status."""
     module = TOOLS.get(tool)
     if module is None:
         raise LogToolError(f"tool {tool!r}: expected one of {', '.join(TOOLS)}")

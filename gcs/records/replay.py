@@ -3,7 +3,8 @@
 The live GCS writes every datagram to its tlog before processing it; feeding the records to a
 fresh :class:`~gcs.core.GcsCore` in file order reproduces every fused state it published. The
 frames the GCS itself sent (system id 255; the tlog holds both directions) are skipped. A rotated
-log (its index, base name or folder; :func:`gcs.records.tlog.tlog_files`) is read file after file, as one.
+log (its index, base name or folder; :func:`gcs.records.tlog.tlog_files`) is read file after file,
+as one.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ _DEFAULT_CONFIG = CoreConfig()
 
 
 def replay_states(path: str | Path, config: CoreConfig = _DEFAULT_CONFIG) -> Iterator[dict]:
-    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in order."""
+    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in
+    order."""
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
     for t_s, frame in read_tlogs(path):

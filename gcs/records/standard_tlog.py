@@ -1,8 +1,9 @@
-"""A tlog of what the MAVLink endpoint would have served: standard messages per vessel, from a replay.
+"""A tlog of what the MAVLink endpoint would have served: standard messages per vessel, from a
+replay.
 
 ``oceano replay --standard-tlog OUT run.tlog`` runs the fusion again from the GCS's own tlog
-(as :func:`gcs.records.replay.replay_states` does) and writes, for every vessel, the standard messages
-the vehicle proxy (:mod:`gcs.proxy`) streams to QGroundControl or MAVProxy: HEARTBEAT,
+(as :func:`gcs.records.replay.replay_states` does) and writes, for every vessel, the standard
+messages the vehicle proxy (:mod:`gcs.proxy`) streams to QGroundControl or MAVProxy: HEARTBEAT,
 SYS_STATUS, GLOBAL_POSITION_INT, ATTITUDE and VFR_HUD, built by the proxy's own builders
 (:mod:`gcs.proxy.telemetry`, from :func:`gcs.proxy.fleet.vessel_view`) and sent from the
 vessel's system id, component MAV_COMP_ID_AUTOPILOT1, as the proxy sends them. So any tool
@@ -77,7 +78,8 @@ class StandardTlogSummary:
 def timed_states(
     records: Iterable[tuple[float, bytes]], config: CoreConfig = _DEFAULT_CONFIG
 ) -> Iterator[tuple[float, GcsCore, list[dict]]]:
-    """``(record time, core, state payloads)`` of every tlog record that gave fused states, replayed.
+    """``(record time, core, state payloads)`` of every tlog record that gave fused states,
+    replayed.
 
     The core is the replay's, just after the record: its vessel model (mode, armed) is what the
     proxy would have read then. The GCS's own frames (system id 255) are skipped.
@@ -115,8 +117,9 @@ def standard_records(
         raise ValueError(f"time_scale {time_scale}: must be positive")
     summary = summary if summary is not None else StandardTlogSummary()
     encoders: dict[int, Encoder] = {}
-    # (vessel id, message id) -> the interval (of the boat clock) it was last written in: one per interval,
-    # whatever the fusion's rate and the boats' clock jitter, none for an interval without a state.
+    # (vessel id, message id) -> the interval (of the boat clock) it was last written in: one per
+    # interval, whatever the fusion's rate and the boats' clock jitter, none for an interval without
+    # a state.
     last_slot: dict[tuple[int, int], int] = {}
     stamp_s = -math.inf
     for t_rec, core, payloads in states:

@@ -349,7 +349,8 @@ class Store:
                 if version < SCHEMA_VERSION or not tables >= set(_TABLES):
                     raise self._fail(
                         f"oceano state DB with schema version {version} and tables "
-                        f"{sorted(tables)}: expected version {SCHEMA_VERSION} with {sorted(_TABLES)}"
+                        f"{sorted(tables)}: expected version {SCHEMA_VERSION} with "
+                        f"{sorted(_TABLES)}"
                     )
                 self._check_columns(_TABLES)
             elif app_id == 0 and version == 0 and tables == set(_TABLES_1):
@@ -430,7 +431,8 @@ class Store:
         }
         paths: dict[int, PathRecord] = {}
         for rowid, vid, pid, blob, first, end, cur, payload in self._db.execute(
-            "SELECT rowid, sysid, path_id, points, held_first, held_end, current_index, payload FROM path"
+            "SELECT rowid, sysid, path_id, points, held_first, held_end, current_index, payload "
+            "FROM path"
         ):
             where = f"table path, row {rowid} (vessel {vid!r})"
             try:
@@ -530,7 +532,8 @@ class Store:
 
     def save_channels(self, records: Iterable[ChannelRecord]) -> None:
         """Write these networks' plans in one transaction (a record that would not load is not
-        written, counted in ``rejected``). Raises :class:`StoreError` when the file cannot be written."""
+        written, counted in ``rejected``). Raises :class:`StoreError` when the file cannot be
+        written."""
         rows = []
         for r in records:
             text = json.dumps(channel_doc(r), separators=(",", ":"))
@@ -546,7 +549,8 @@ class Store:
 
     def save_surveys(self, docs: dict[str, dict]) -> None:
         """Write these survey records in one transaction; a record that would not load is not
-        written (counted in ``rejected``). Raises :class:`StoreError` when the file cannot be written."""
+        written (counted in ``rejected``). Raises :class:`StoreError` when the file cannot be
+        written."""
         rows = []
         for sid, doc in docs.items():
             try:
@@ -563,7 +567,8 @@ class Store:
         self._replace_rows("INSERT OR REPLACE INTO survey(id, doc) VALUES (?, ?)", rows)
 
     def _replace_rows(self, sql: str, rows: list[tuple]) -> None:
-        """Run ``sql`` for ``rows`` in one transaction (nothing when there are none); raises StoreError."""
+        """Run ``sql`` for ``rows`` in one transaction (nothing when there are none); raises
+        StoreError."""
         if not rows:
             return
         db = self._connection()
@@ -625,7 +630,8 @@ class Store:
             ):  # once per vessel and fault, not every second
                 self._rejected_logged[v.vid] = str(exc)
                 log.error(
-                    "state DB %s: vessel %r not saved (it would not load), the last good record stays: %s",
+                    "state DB %s: vessel %r not saved (it would not load), the last good record "
+                    "stays: %s",
                     self.path,
                     v.vid,
                     exc,
@@ -647,7 +653,8 @@ class Store:
             for v in vessels:
                 db.execute(
                     "INSERT INTO vessel(sysid, kind, next_path_id, estimate) VALUES (?, ?, ?, ?) "
-                    "ON CONFLICT(sysid) DO UPDATE SET kind=excluded.kind, next_path_id=excluded.next_path_id, "
+                    "ON CONFLICT(sysid) DO UPDATE SET kind=excluded.kind, "
+                    "next_path_id=excluded.next_path_id, "
                     "estimate=COALESCE(excluded.estimate, vessel.estimate)",
                     (v.vid, v.kind, v.next_path_id, json.dumps(v.estimate) if v.estimate else None),
                 )
@@ -661,15 +668,15 @@ class Store:
                     self._saved_path.get(v.vid) == key
                 ):  # a path id names its points: only progress moved
                     db.execute(
-                        "INSERT OR REPLACE INTO progress(sysid, path_id, held_first, held_end, current_index) "
-                        "VALUES (?, ?, ?, ?, ?)",
+                        "INSERT OR REPLACE INTO progress(sysid, path_id, held_first, held_end, "
+                        "current_index) VALUES (?, ?, ?, ?, ?)",
                         (v.vid, p.path_id, p.held_first, p.held_end, p.current_index),
                     )
                     progress += 1
                 else:
                     db.execute(
-                        "INSERT OR REPLACE INTO path(sysid, path_id, points, held_first, held_end, current_index, "
-                        "payload) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                        "INSERT OR REPLACE INTO path(sysid, path_id, points, held_first, held_end, "
+                        "current_index, payload) VALUES (?, ?, ?, ?, ?, ?, ?)",
                         (
                             v.vid,
                             p.path_id,
@@ -701,7 +708,8 @@ class Store:
         self.progress_writes += progress
 
     def delete(self, vids: Iterable[int]) -> int:
-        """Forget these vessels (retention); their path ids stay in the mark. Returns rows deleted."""
+        """Forget these vessels (retention); their path ids stay in the mark. Returns rows
+        deleted."""
         vids = [v for v in vids if isinstance(v, int) and not isinstance(v, bool)]
         if not vids:
             return 0
@@ -730,7 +738,8 @@ class Store:
         self.wal_bytes_max = max(self.wal_bytes_max, size)
         if size <= self.wal_max_bytes or self._db is None:
             return
-        try:  # never wait on a reader (an operator's sqlite3 shell): busy now is a retry at the next write
+        # Never wait on a reader (an operator's sqlite3 shell): if busy, retry at the next write.
+        try:
             self._db.execute("PRAGMA busy_timeout=0")
             busy = self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]
         except sqlite3.Error as exc:  # the writes are safe in the WAL; the next write tries again

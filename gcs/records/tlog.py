@@ -194,7 +194,8 @@ class TlogWriter:
             "closed": closed,
         }
         line = json.dumps(entry, separators=(",", ":")) + "\n"
-        try:  # one append of one line: a killed writer leaves whole lines (a torn last one is skipped)
+        # One append of one line: a killed writer leaves whole lines (a torn last one is skipped).
+        try:
             fd = os.open(index_path(self.base), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
             try:
                 os.write(fd, line.encode())
@@ -210,7 +211,8 @@ class TlogWriter:
             )
 
     def _rotate_before(self, t_unix_s: float, n: int) -> None:
-        """Close the file and start the next if a record of ``n`` bytes at ``t_unix_s`` is past a limit."""
+        """Close the file and start the next if a record of ``n`` bytes at ``t_unix_s`` is past a
+        limit."""
         if not self._file_frames:
             return
         if not (

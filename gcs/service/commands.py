@@ -1,8 +1,9 @@
-"""What commands the core from outside: the operators' verbs, and the missions the configuration names.
+"""What commands the core from outside: the operators' verbs, and the missions the configuration
+names.
 
-:class:`OperatorCommands` runs an operator's command on the loop's thread (the files it names read first
-off the loop, :mod:`gcs.operator.files`), refuses one about a vessel another GCS of the mesh serves
-(:class:`~gcs.errors.NotOwner`), turns a bug inside the GCS into a typed
+:class:`OperatorCommands` runs an operator's command on the loop's thread (the files it names read
+first off the loop, :mod:`gcs.operator.files`), refuses one about a vessel another GCS of the mesh
+serves (:class:`~gcs.errors.NotOwner`), turns a bug inside the GCS into a typed
 :class:`~gcs.errors.CommandFailed` for the operator while the service goes on, and adds the
 service's own counters and the mesh's view to a status. It also assigns each configured mission
 (``[[mission]]``) once its vessel's position is known, so it is planned from where the boat is.
@@ -38,7 +39,8 @@ def operator_files(core: GcsCore, config: GcsConfig) -> OperatorFiles:
 
 
 class OperatorCommands:
-    """Commands into ``core``; ``execute`` carries out their actions, ``status`` is the service's counters."""
+    """Commands into ``core``; ``execute`` carries out their actions, ``status`` is the service's
+    counters."""
 
     def __init__(
         self,
@@ -62,7 +64,8 @@ class OperatorCommands:
         self._assigned: set[int] = set()  # vessels whose configured mission was looked for
 
     async def run_async(self, request: dict) -> dict:
-        """:meth:`run`, with the files it names read first off the loop (:mod:`gcs.operator.files`)."""
+        """:meth:`run`, with the files it names read first off the loop
+        (:mod:`gcs.operator.files`)."""
         try:
             ahead = await self.files.read_ahead(request)
         except CommandError:
@@ -112,7 +115,8 @@ class OperatorCommands:
         self._assigned.discard(vid)
 
     def assign_configured(self, vid: int) -> None:
-        """Vessel ``vid``'s configured mission, once (call when its position is known: planned from there)."""
+        """Vessel ``vid``'s configured mission, once (call when its position is known: planned from
+        there)."""
         if vid in self._assigned or self.core.has_mission(vid):
             return
         for m in self.config.missions:

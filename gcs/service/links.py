@@ -1,4 +1,5 @@
-"""The service's radio links: datagrams and serial reads in, the core's frames out, every frame in the tlog.
+"""The service's radio links: datagrams and serial reads in, the core's frames out, every frame in
+the tlog.
 
 :class:`RadioLinks` opens each configured link of the oceano kind (:func:`gcs.link.open_link`),
 registers it with the core, and is the path of every byte: a datagram is parsed, its verified
@@ -63,7 +64,8 @@ class FusePump:
 
 
 class RadioLinks:
-    """The oceano links of one service (``link0``, ``link1``, ... by their place in the configuration)."""
+    """The oceano links of one service (``link0``, ``link1``, ... by their place in the
+    configuration)."""
 
     def __init__(
         self,

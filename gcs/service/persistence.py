@@ -1,7 +1,7 @@
 """The service's state DB: what the core restores at start, and its changes written as it runs.
 
-:class:`Persistence` is the service's side of :class:`gcs.records.store.Store`: it opens the DB (a DB
-that cannot be used is a :class:`~gcs.errors.StoreError` before any link opens), hands the core
+:class:`Persistence` is the service's side of :class:`gcs.records.store.Store`: it opens the DB (a
+DB that cannot be used is a :class:`~gcs.errors.StoreError` before any link opens), hands the core
 what a previous run stored, writes what changed (missions and progress at once, estimates about
 once a second), and keeps going when the disk is full: the changes stay dirty in the core and
 are tried again every second, the failure said once a minute with a count.
@@ -49,7 +49,8 @@ class Persistence:
         if self.store is None:
             return [], []
         records = self.store.load()
-        # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside file.
+        # Above every id a boat may hold, also of vessels deleted since or lost with a set-aside
+        # file.
         self.core.path_id_floor(self.store.next_path_id_floor())
         # (with each network's plan: the boats keep their slots, at the phase they keep)
         return records, self.core.restore(records, self.store.channels())
@@ -76,7 +77,8 @@ class Persistence:
                 self._said.error(str(exc.__cause__ or exc), "%s; retrying every second", exc)
 
     def forget(self, vid: int) -> None:
-        """A vessel gone for the retention time: out of the DB (a failure is counted, never raised)."""
+        """A vessel gone for the retention time: out of the DB (a failure is counted, never
+        raised)."""
         if self.store is not None:
             try:
                 self.store.delete([vid])

@@ -1,4 +1,5 @@
-"""The service's MAVLink out: one vehicle proxy endpoint per ``[[mavlink_out]]``, for QGC, MAVProxy, MAVSDK.
+"""The service's MAVLink out: one vehicle proxy endpoint per ``[[mavlink_out]]``, for QGC, MAVProxy,
+MAVSDK.
 
 :class:`MavlinkOut` opens each configured endpoint (:class:`gcs.proxy.shell.ProxyEndpoint` over a
 :class:`gcs.proxy.ProxyCore` that sees the fleet of one network through the core), ticks them
@@ -64,7 +65,8 @@ class MavlinkOut:
 
     def close(self) -> None:
         for endpoint in self.endpoints:
-            endpoint.close()  # kept (closed, ticks do nothing): the exit summary shows their counters
+            # Kept (closed, ticks do nothing): the exit summary shows their counters.
+            endpoint.close()
 
 
 __all__ = ["MavlinkOut"]

@@ -1,4 +1,5 @@
-"""What the service says of the fleet: the core's payloads and presence to the bus, and to the states file.
+"""What the service says of the fleet: the core's payloads and presence to the bus, and to the
+states file.
 
 :class:`FleetPublisher` carries out the core's :class:`~gcs.core.Publish` and
 :class:`~gcs.core.Alive` actions: a state payload is stamped with the Unix time it was published,

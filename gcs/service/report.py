@@ -1,4 +1,5 @@
-"""The service's reports of itself: its counters in a status reply, and the summary it leaves at exit.
+"""The service's reports of itself: its counters in a status reply, and the summary it leaves at
+exit.
 
 :class:`ServiceReport` reads the counters of the service's collaborators (what was published,
 the faults survived, the operators' file reads, the tlog and state DB, MAVLink out, the bus) into
@@ -55,11 +56,13 @@ class ServiceReport:
         return out
 
     def output_status(self) -> dict:
-        """The health of what the service writes: ``{"tlog": ..., "store": ...}`` (None if not configured)."""
+        """The health of what the service writes: ``{"tlog": ..., "store": ...}`` (None if not
+        configured)."""
         return {"tlog": self.radio.tlog_status(), "store": self.persistence.status()}
 
     def summary(self) -> dict:
-        """The exit summary: counters, the core's, every vessel's status, the link plans, MAVLink out."""
+        """The exit summary: counters, the core's, every vessel's status, the link plans, MAVLink
+        out."""
         now = self.clock()
         return {
             "stats": self.stats.__dict__ | {},

@@ -2,12 +2,13 @@
 
 :class:`GcsService` only composes: it holds the sans-IO :class:`gcs.core.GcsCore`, one
 collaborator per job around it, and carries the core's actions to them: the oceano links and
-the tlog (:mod:`gcs.service.shell.links`), the stock autopilots over MAVSDK (:mod:`gcs.service.shell.standard`),
-MAVLink out (:mod:`gcs.service.shell.proxies`), the state DB (:mod:`gcs.service.shell.persistence`), the bus and the
-``--states-out`` lines (:mod:`gcs.service.shell.publisher`, :mod:`gcs.service.shell.states`), the words
+the tlog (:mod:`gcs.service.shell.links`), the stock autopilots over MAVSDK
+(:mod:`gcs.service.shell.standard`), MAVLink out (:mod:`gcs.service.shell.proxies`), the state DB
+(:mod:`gcs.service.shell.persistence`), the bus and the ``--states-out`` lines
+(:mod:`gcs.service.shell.publisher`, :mod:`gcs.service.shell.states`), the words
 (:mod:`gcs.service.shell.words`), the commands (:mod:`gcs.service.shell.commands`), its reports
-(:mod:`gcs.service.shell.report`), the survey (:mod:`gcs.survey.shell`) and, among several GCS, the mesh
-(:mod:`gcs.mesh`). Operator commands arrive on a Zenoh thread and are handed to the event loop,
+(:mod:`gcs.service.shell.report`), the survey (:mod:`gcs.survey.shell`) and, among several GCS, the
+mesh (:mod:`gcs.mesh`). Operator commands arrive on a Zenoh thread and are handed to the event loop,
 so the core is only ever touched from one thread.
 """
 
@@ -176,7 +177,8 @@ class GcsService:
 
     # ----------------------------------------------------------------- commands
     async def command_async(self, request: dict) -> dict:
-        """:meth:`command`, with the files it names read first off the loop (:mod:`gcs.operator.files`)."""
+        """:meth:`command`, with the files it names read first off the loop
+        (:mod:`gcs.operator.files`)."""
         return await self.commands.run_async(request)
 
     def command(self, request: dict, files: Any = None) -> dict:

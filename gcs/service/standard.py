@@ -1,4 +1,5 @@
-"""The service's stock autopilots: each ``standard`` link a MAVSDK instance, run as tasks of the loop.
+"""The service's stock autopilots: each ``standard`` link a MAVSDK instance, run as tasks of the
+loop.
 
 :class:`StandardLinks` opens a :class:`gcs.standard.StandardLink` per configured link of kind
 ``standard`` (it listens on the link's URL and drives the stock autopilots it finds): their
@@ -24,7 +25,8 @@ log = logging.getLogger("oceano.gcs")
 
 
 class StandardLinks:
-    """The MAVSDK links of one service: ``execute`` carries out actions, ``fused`` asks for a flush."""
+    """The MAVSDK links of one service: ``execute`` carries out actions, ``fused`` asks for a
+    flush."""
 
     def __init__(
         self,
@@ -98,7 +100,8 @@ class StandardLinks:
         self.fused()
 
     def drive(self, a: Drive) -> None:
-        """The core's operation for a stock boat, onto that boat's queue (its MAVSDK task carries it out)."""
+        """The core's operation for a stock boat, onto that boat's queue (its MAVSDK task carries it
+        out)."""
         from ..standard.mavsdk import StandardOp
 
         network, sysid = split(a.vid)

@@ -1,4 +1,5 @@
-"""The service's ``--states-out`` file: one JSON object a line, of what it published and what it heard.
+"""The service's ``--states-out`` file: one JSON object a line, of what it published and what it
+heard.
 
 :class:`StatesWriter` is the one writer of that file (``oceano.state/1`` and ``oceano.path/1``
 payloads as published, a stock boat's samples as MAVSDK gave them, ``oceano.sample/1``, and its
@@ -39,7 +40,8 @@ class StatesWriter:
             self._file.write(json.dumps(record, separators=(",", ":")) + "\n")
 
     def fix(self, vid: int, t_s: float, x_m: float, y_m: float) -> None:
-        """A stock boat's receiver fix (GPS_RAW_INT, local ENU m): for the fused-vs-raw check only."""
+        """A stock boat's receiver fix (GPS_RAW_INT, local ENU m): for the fused-vs-raw check
+        only."""
         self.write(
             {
                 "schema": SCHEMA_GNSS,
@@ -52,7 +54,8 @@ class StatesWriter:
         )
 
     def samples(self, network: int, sysid: int, samples: Iterable[Any]) -> None:
-        """A stock boat's samples (:class:`dialect.messages.VesselSample`) as they reached the core."""
+        """A stock boat's samples (:class:`dialect.messages.VesselSample`) as they reached the
+        core."""
         for smp in samples:
             self.write(
                 {

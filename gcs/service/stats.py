@@ -1,4 +1,5 @@
-"""The service's own counters, and the rule for an exception it survives: counted always, logged once.
+"""The service's own counters, and the rule for an exception it survives: counted always, logged
+once.
 
 One bad input or one bug never stops the GCS: the loop's steps, the receive path and the
 commands catch what they raise, and :meth:`ServiceStats.fault` counts it by place and kind

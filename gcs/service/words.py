@@ -1,4 +1,5 @@
-"""What a person running the GCS is told: the service is up, a vessel found or lost, a mission done, the fleet.
+"""What a person running the GCS is told: the service is up, a vessel found or lost, a mission done,
+the fleet.
 
 Two loggers: :data:`words` (``oceano.gcs.events``) is what the CLI shows without ``-v`` at INFO
 (``-q`` silences it), :data:`log` (``oceano.gcs``) the rest, shown from WARNING. :class:`Narrator`
@@ -41,7 +42,8 @@ class Tally:
 
 
 class Narrator:
-    """The words of one service over ``core``; ``mesh`` is its :class:`gcs.mesh.MeshShell` or None."""
+    """The words of one service over ``core``; ``mesh`` is its :class:`gcs.mesh.MeshShell` or
+    None."""
 
     def __init__(
         self,
@@ -64,7 +66,8 @@ class Narrator:
         self._finished_said: set[tuple[int, int]] = set()  # (vessel, path id) whose end was said
 
     def notice(self, a: Notice, news: set[int]) -> None:
-        """A core notice: on :data:`words` when it is about a vessel in ``news`` (found, lost, forgotten)."""
+        """A core notice: on :data:`words` when it is about a vessel in ``news`` (found, lost,
+        forgotten)."""
         self.stats.notices += 1
         to = words if a.vid is not None and a.vid in news else log
         to.log(_LEVELS.get(a.level, logging.INFO), a.text)
@@ -146,7 +149,8 @@ class Narrator:
         return Tally(now_s, self.core.stats["samples"], sum(self.core.refused.values()), acked)
 
     def describe_summary(self, before: Tally, now: Tally) -> str:
-        """One line of the fleet since ``before``: vessels heard and lost, samples/s, refusals, acks."""
+        """One line of the fleet since ``before``: vessels heard and lost, samples/s, refusals,
+        acks."""
         lost = sum(self.core.is_lost(vid) for vid in self.core.vessels)
         heard = len(self.core.vessels) - lost
         span_s = max(now.t_s - before.t_s, 1e-9)

@@ -271,8 +271,9 @@ def fuse(
     config: EstimatorConfig | None = None,
     autopilot: AutopilotNoise | None = None,
 ) -> SeededRun:
-    """Run a recording through :class:`~gcs.core.fusion.Fusion`; ``model`` (one of :data:`MODELS`) says
-    how a stock boat's positions are taken (an oceano boat's are raw fixes whatever it says)."""
+    """Run a recording through :class:`~gcs.core.fusion.Fusion`; ``model`` (one of :data:`MODELS`)
+    says how a stock boat's positions are taken (an oceano boat's are raw fixes whatever it
+    says)."""
     if model not in MODELS:
         raise ValueError(f"model={model!r}: must be one of {', '.join(MODELS)}")
     config = config or boat_envelope_config()

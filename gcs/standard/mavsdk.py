@@ -112,7 +112,8 @@ def mavsdk_url(url: str) -> str:
 
 @dataclass
 class StandardOp:
-    """An operator request for a standard vessel: ``arm``, ``disarm``, ``mode`` (arg: custom mode)."""
+    """An operator request for a standard vessel: ``arm``, ``disarm``, ``mode`` (arg: custom
+    mode)."""
 
     what: str
     arg: int = 0
@@ -238,7 +239,8 @@ class StandardVessel:
     async def command_once(
         self, command: int, *params: float, timeout_s: float | None = None
     ) -> None:
-        """COMMAND_LONG through MAVSDK (retried by MAVSDK); raises :class:`StandardError` unless accepted."""
+        """COMMAND_LONG through MAVSDK (retried by MAVSDK); raises :class:`StandardError` unless
+        accepted."""
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
         from mavsdk.exceptions import MavsdkError
 

@@ -172,7 +172,8 @@ class StandardMission(MissionBook):
     def from_record(
         cls, sysid: int, record: StoredPath, settings: MissionSettings
     ) -> StandardMission:
-        """Resume a stored path at the waypoint the boat was heading to (its first window is uploaded anew)."""
+        """Resume a stored path at the waypoint the boat was heading to (its first window is
+        uploaded anew)."""
         m = cls.plan(sysid, record.path_id, record.points, settings)
         m.current_k = int(np.searchsorted(m.keep, record.current_index))
         return m
@@ -248,7 +249,8 @@ class StandardMission(MissionBook):
         self._take(up)
 
     def _seq_at(self, up: MissionWindow) -> int:
-        """The seq the boat heads to in the window it holds when ``up`` (which starts there) begins."""
+        """The seq the boat heads to in the window it holds when ``up`` (which starts there)
+        begins."""
         return max(2, up.first_k - self.window.first_k + 1)
 
     def _take(self, up: MissionWindow) -> None:
@@ -286,7 +288,8 @@ class StandardMission(MissionBook):
 
     # -- progress
     def on_current(self, seq: int, mission_state: int | None = None) -> bool:
-        """MISSION_CURRENT: the boat heads to item ``seq`` of the window it holds; True on a change."""
+        """MISSION_CURRENT: the boat heads to item ``seq`` of the window it holds; True on a
+        change."""
         self._confirm(seq, reached=False)
         w = self.window
         if w is None or self.uploading is not None or not self._trusted(seq):
@@ -317,7 +320,8 @@ class StandardMission(MissionBook):
 
 
 def mission_items(up: MissionWindow, home: tuple[float, float]) -> list[tuple]:
-    """MISSION_ITEM_INT fields ``(seq, frame, command, current, autocontinue, p1..p4, x, y, z)`` of a window."""
+    """MISSION_ITEM_INT fields ``(seq, frame, command, current, autocontinue, p1..p4, x, y, z)`` of
+    a window."""
     items = [
         (
             0,

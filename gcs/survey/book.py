@@ -183,8 +183,9 @@ class SurveyBook:
         return out
 
     def allocate(self, boats: dict[int, tuple[float, ...]]) -> list[Assignment]:
-        """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or ``(x_m, y_m, heading_rad)``,
-        local ENU), balancing makespan; a boat already on a line, its way, carries on along it.
+        """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or
+        ``(x_m, y_m, heading_rad)``, local ENU), balancing makespan; a boat already on a line, its
+        way, carries on along it.
 
         Raises
         ------
@@ -239,7 +240,8 @@ class SurveyBook:
 
     # ------------------------------------------------------------- tracking
     def observe(self, vid: int, x_m: float, y_m: float) -> None:
-        """A fused position of boat ``vid`` (local ENU, m); kept when it moved by ``TRACK_STEP_M``."""
+        """A fused position of boat ``vid`` (local ENU, m); kept when it moved by
+        ``TRACK_STEP_M``."""
         if not (
             isinstance(x_m, (int, float))
             and isinstance(y_m, (int, float))

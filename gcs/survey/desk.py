@@ -77,7 +77,8 @@ class SurveyDesk:
 
     # ------------------------------------------------------------ commands
     def command(self, args: dict, now_s: float) -> tuple[dict, list]:
-        """The ``survey`` verb (arguments checked by :mod:`gcs.core.commands`); raises CommandError."""
+        """The ``survey`` verb (arguments checked by :mod:`gcs.core.commands`); raises
+        CommandError."""
         action = args.get("action", "start")
         sid = args.get("id", "survey")
         if action == "start":

@@ -76,7 +76,8 @@ def to_record(book: SurveyBook) -> dict:
             str(v): np.round(np.asarray(t, float), 2).ravel().tolist()
             for v, t in book.tracks.items()
         },
-        # each boat's last fused position: a line its owner is still on stays running across a restart
+        # each boat's last fused position: a line its owner is still on stays running across a
+        # restart
         "positions": {str(v): [round(x, 2), round(y, 2)] for v, (x, y) in book.position.items()},
         "reallocations": book.reallocations,
     }

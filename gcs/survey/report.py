@@ -14,7 +14,8 @@ from .book import SurveyBook
 
 
 def report_figures(book: SurveyBook) -> dict:
-    """Coverage %, counts of line states, per boat (track m, lines held), per line (state, %, cross-track)."""
+    """Coverage %, counts of line states, per boat (track m, lines held), per line (state, %,
+    cross-track)."""
     boats = {}
     for vid, track in sorted(book.tracks.items()):
         t = np.asarray(track, float).reshape(-1, 2)
@@ -47,7 +48,8 @@ def report_figures(book: SurveyBook) -> dict:
 
 
 def plot_report(book: SurveyBook, filename: str) -> None:
-    """The coverage map of ``book`` as a PNG: area, swath footprint, holidays (red), tracks, lines."""
+    """The coverage map of ``book`` as a PNG: area, swath footprint, holidays (red), tracks,
+    lines."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -87,8 +89,8 @@ def plot_report(book: SurveyBook, filename: str) -> None:
     ax.set_ylabel("north, m")
     c = book.counts()
     ax.set_title(
-        f"survey {book.survey_id}: {100 * book.coverage():.1f} % covered, {c['done']}/{len(book.lines)} "
-        f"lines done, {len(book.holidays())} holidays"
+        f"survey {book.survey_id}: {100 * book.coverage():.1f} % covered, "
+        f"{c['done']}/{len(book.lines)} lines done, {len(book.holidays())} holidays"
     )
     if book.tracks:
         ax.legend(loc="best", fontsize=8)

@@ -1,9 +1,9 @@
 """The survey desk inside the running GCS: the config's survey, the state DB, the bus (thin I/O).
 
-:class:`SurveyShell` is what :class:`gcs.service.shell.GcsService` holds: it registers the ``survey``
-verb with the core, feeds the desk the core's actions, starts the configured survey (``[survey]``
-in the GCS config) once every vessel it names has a position, puts the desk's payloads on
-``oceano/<fleet>/survey/<id>/...``, and writes the survey records to the state DB at most every
+:class:`SurveyShell` is what :class:`gcs.service.shell.GcsService` holds: it registers the
+``survey`` verb with the core, feeds the desk the core's actions, starts the configured survey
+(``[survey]`` in the GCS config) once every vessel it names has a position, puts the desk's payloads
+on ``oceano/<fleet>/survey/<id>/...``, and writes the survey records to the state DB at most every
 :data:`PERSIST_PERIOD_S` (and at close), so a GCS killed with ``kill -9`` resumes the survey
 from its last record: the tracks up to then count as covered, nothing done is sailed again.
 A record that cannot be restored is logged and counted, never a reason to stop the GCS.
@@ -58,7 +58,8 @@ class SurveyShell:
         self.stats = {"restored": 0, "restore_errors": 0, "published": 0}
 
     def restore(self) -> None:
-        """Take back the surveys of the state DB (a configured one that is there is not restarted)."""
+        """Take back the surveys of the state DB (a configured one that is there is not
+        restarted)."""
         if self.store is None:
             return
         books = []

@@ -5,8 +5,8 @@ starts a :class:`gcs.bus.FleetWatch` (subscriptions, the late-joiner queries, li
 querier on the fleet's ``command`` key whose matching status says whether this account reaches
 the GCS's command queryable: Zenoh's access control sends an account the declaration of that
 queryable only if it may query it, so the status is the ACL's own answer. A thread moves the
-watch's events, in batches, onto the asyncio loop, where :class:`gcs.operator.web.feed.WebFeed` turns them
-into messages for :meth:`gcs.operator.web.server.WebServer.publish`. Commands go out with
+watch's events, in batches, onto the asyncio loop, where :class:`gcs.operator.web.feed.WebFeed`
+turns them into messages for :meth:`gcs.operator.web.server.WebServer.publish`. Commands go out with
 :func:`gcs.bus.send_command` on a worker thread (a zenoh ``get`` blocks).
 """
 
@@ -32,7 +32,8 @@ BATCH = 2_000
 
 @dataclass(frozen=True)
 class CommandAccess:
-    """The command querier matched the GCS's queryable (this account may command) or stopped matching."""
+    """The command querier matched the GCS's queryable (this account may command) or stopped
+    matching."""
 
     matching: bool
 
@@ -76,7 +77,8 @@ class ZenohFleet:
         self._thread: threading.Thread | None = None
 
     def open(self) -> ZenohFleet:
-        """Open the session, start the watch and the pump thread; raises :class:`gcs.bus.BusOpenError`."""
+        """Open the session, start the watch and the pump thread; raises
+        :class:`gcs.bus.BusOpenError`."""
         try:
             self.session = zenoh.open(self.config.to_zenoh())
         except Exception as exc:
@@ -145,7 +147,8 @@ class ZenohFleet:
         self.server.publish(out)
 
     async def command(self, payload: dict) -> dict:
-        """Send one command as this account; the reply envelope (a timeout becomes an error envelope)."""
+        """Send one command as this account; the reply envelope (a timeout becomes an error
+        envelope)."""
         return await asyncio.get_running_loop().run_in_executor(None, self._command, payload)
 
     def _command(self, payload: dict) -> dict:

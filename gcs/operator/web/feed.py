@@ -1,7 +1,7 @@
 """The web console's model: the events of a fleet watch in, messages for browsers out (sans-IO).
 
-:class:`WebFeed` keeps the fleet as :class:`gcs.operator.console.FleetView` does for the terminal console
-(the same validation: schema, key space, stale replies; the same re-query when a GCS's
+:class:`WebFeed` keeps the fleet as :class:`gcs.operator.console.FleetView` does for the terminal
+console (the same validation: schema, key space, stale replies; the same re-query when a GCS's
 queryables come back, via :class:`gcs.operator.console.ConsoleFeed`) and turns each change into a
 message a browser understands, a JSON object with a type ``t``:
 
@@ -20,10 +20,10 @@ message a browser understands, a JSON object with a type ``t``:
   payload, :mod:`gcs.survey.record`'s compact form): the page draws the area, each line in its
   state and the largest holidays, and lists the coverage.
 
-Each message comes with its coalescing key (:class:`gcs.operator.web.outbox.Outbox`): ``(kind, vessel)``
-for the latest-value kinds (``("survey", id, kind)`` for a survey's), None for alerts. :meth:`WebFeed.snapshot` is everything a browser
-that (re)connects needs at once. The geofence test runs here, on the water polygon in the
-fleet's local frame (m), with shapely.
+Each message comes with its coalescing key (:class:`gcs.operator.web.outbox.Outbox`):
+``(kind, vessel)`` for the latest-value kinds (``("survey", id, kind)`` for a survey's), None for
+alerts. :meth:`WebFeed.snapshot` is everything a browser that (re)connects needs at once. The
+geofence test runs here, on the water polygon in the fleet's local frame (m), with shapely.
 """
 
 from __future__ import annotations
@@ -102,7 +102,8 @@ class WebFeed:
         self.console.matching = dict(matching)
 
     def handle(self, event: WatchEvent, now_s: float) -> tuple[list[Message], list[str]]:
-        """Apply one event at wall time ``now_s`` (s); returns the messages and the kinds to ask again."""
+        """Apply one event at wall time ``now_s`` (s); returns the messages and the kinds to ask
+        again."""
         applied = self.view.applied
         reaction = self.console.handle(event, now_s)
         out: list[Message] = self.tick(now_s)
@@ -192,7 +193,8 @@ class WebFeed:
         return None, msg
 
     def snapshot(self) -> list[dict]:
-        """Every message a browser needs on (re)connecting: access, recent alerts, each vessel, each survey."""
+        """Every message a browser needs on (re)connecting: access, recent alerts, each vessel, each
+        survey."""
         out: list[dict] = [
             {"t": "access", "command": self.can_command},
             self.owners(),

@@ -1,16 +1,18 @@
-"""The web console's door on the HTTP side: every request's Host and Origin, the login routes, the headers.
+"""The web console's door on the HTTP side: every request's Host and Origin, the login routes, the
+headers.
 
-:class:`Gate` puts :class:`gcs.operator.web.guard.Door`'s policy on an aiohttp application: a middleware
-refuses a request whose ``Host`` is not allowed (421) or whose ``Origin`` is not this server (403),
-for every route; every response carries a Content-Security-Policy (own scripts, styles and
-sockets only, ``frame-ancestors 'none'``), ``X-Frame-Options: DENY``, ``nosniff``,
+:class:`Gate` puts :class:`gcs.operator.web.guard.Door`'s policy on an aiohttp application: a
+middleware refuses a request whose ``Host`` is not allowed (421) or whose ``Origin`` is not this
+server (403), for every route; every response carries a Content-Security-Policy (own scripts, styles
+and sockets only, ``frame-ancestors 'none'``), ``X-Frame-Options: DENY``, ``nosniff``,
 ``Referrer-Policy: same-origin`` (the token of a login URL never leaves for another site in a
 Referer; ``no-referrer`` would make browsers send ``Origin: null`` with the page's own login form,
-which the CSRF check must refuse) and ``Cache-Control: no-store``. ``GET /?token=...`` and ``POST /login`` (the token, or a user and
-password; the form's ``Origin`` must be this server: a cross-site form cannot log a browser in) set
-the session cookie (HttpOnly, SameSite=Strict, named by port so two consoles on one host keep
-theirs) and redirect to the clean URL. A script may instead send the token with each request
-(``Authorization: Bearer``, or ``?token=``). Every refusal is counted in the server's stats.
+which the CSRF check must refuse) and ``Cache-Control: no-store``. ``GET /?token=...`` and
+``POST /login`` (the token, or a user and password; the form's ``Origin`` must be this server: a
+cross-site form cannot log a browser in) set the session cookie (HttpOnly, SameSite=Strict, named by
+port so two consoles on one host keep theirs) and redirect to the clean URL. A script may instead
+send the token with each request (``Authorization: Bearer``, or ``?token=``). Every refusal is
+counted in the server's stats.
 """
 
 from __future__ import annotations
@@ -27,13 +29,15 @@ from .guard import Door, LoginThrottled, Session
 MAX_BODY_BYTES = 4 * 1024
 _CSP = (
     "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
-    "connect-src 'self'{ws}; frame-ancestors 'none'; base-uri 'none'; form-action 'self'; object-src 'none'"
+    "connect-src 'self'{ws}; frame-ancestors 'none'; base-uri 'none'; form-action 'self'; "
+    "object-src 'none'"
 )
 _MESSAGE = "<!--message-->"
 
 
 class Gate:
-    """Host and Origin checks, security headers and logins for one :class:`gcs.operator.web.server.WebServer`.
+    """Host and Origin checks, security headers and logins for one
+    :class:`gcs.operator.web.server.WebServer`.
 
     Parameters
     ----------
@@ -72,7 +76,8 @@ class Gate:
         )
 
     def bound(self, port: int) -> None:
-        """The server listens on ``port``: its cookie's name (cookies are per host, not per port)."""
+        """The server listens on ``port``: its cookie's name (cookies are per host, not per
+        port)."""
         self.cookie = f"oceano_session_{port}"
 
     # ------------------------------------------------------------------ every request
@@ -102,8 +107,10 @@ class Gate:
 
     # ------------------------------------------------------------------ who asks
     def principal(self, request: web.Request) -> Session | None:
-        """The request's login: its session cookie, or the token it carries (a login attempt: a wrong
-        one is counted and throttled). Raises HTTP 429 while its address must wait, 401 for a wrong token."""
+        """The request's login: its session cookie, or the token it carries (a login attempt: a
+        wrong one is counted and throttled). Raises HTTP 429 while its address must wait, 401 for a
+        wrong
+        token."""
         session = self.door.session(request.cookies.get(self.cookie))
         if session is not None:
             return session
@@ -144,7 +151,8 @@ class Gate:
         return web.Response(body=body, status=status, content_type="text/html", charset="utf-8")
 
     def token_login(self, request: web.Request) -> web.StreamResponse:
-        """``GET /?token=``: a session cookie and a redirect to ``/`` for the right token; the form otherwise."""
+        """``GET /?token=``: a session cookie and a redirect to ``/`` for the right token; the form
+        otherwise."""
         session = self._attempt(request, token=request.query["token"])
         if session is None:
             return self.page("That token is not this server's.", 401)
@@ -168,7 +176,8 @@ class Gate:
         return self.page("", 200)
 
     async def _login(self, request: web.Request) -> web.StreamResponse:
-        # The middleware refused a foreign Origin; a form without one is no browser's (they all send it).
+        # The middleware refused a foreign Origin; a form without one is no browser's (they all send
+        # it).
         if request.headers.get("Origin") is None:
             self.counts["refused_csrf"] += 1
             raise web.HTTPForbidden(text="a login form must come from this server's page")

@@ -1,8 +1,9 @@
-"""Who may open the web console: the host allow-list, the login (token or accounts), sessions, throttling.
+"""Who may open the web console: the host allow-list, the login (token or accounts), sessions,
+throttling.
 
-The policy is sans-IO, so every rule is testable without a socket; :mod:`gcs.operator.web.server` asks it
-about each request. The attacks it answers (issue 32): a page of another site that rebinds its
-name to this machine (DNS rebinding) sends ``Host`` and ``Origin`` both of its own name, so the
+The policy is sans-IO, so every rule is testable without a socket; :mod:`gcs.operator.web.server`
+asks it about each request. The attacks it answers (issue 32): a page of another site that rebinds
+its name to this machine (DNS rebinding) sends ``Host`` and ``Origin`` both of its own name, so the
 ``Host`` must be one this server was told it answers to (:func:`allowed_hosts`) and the ``Origin``
 (when a browser sends one) must be ``http(s)://`` one of them; a browser or a local process with no
 login gets no WebSocket and no stats. Logins are like Jupyter's: a random token made at start (or
@@ -33,8 +34,8 @@ FREE_FAILURES = 5
 MAX_BACKOFF_S = 300.0
 #: Most client addresses whose failures are remembered (the oldest forgotten first).
 MAX_THROTTLED_ADDRESSES = 10_000
-#: Most live sessions (the oldest ended first: a login flood cannot grow memory), and of one user (so
-#: that one user's logins, a reader's, cannot end everybody else's).
+#: Most live sessions (the oldest ended first: a login flood cannot grow memory), and of one user
+#: (so that one user's logins, a reader's, cannot end everybody else's).
 MAX_SESSIONS = 1_024
 MAX_SESSIONS_PER_USER = 64
 #: How long a login lasts (s).
@@ -44,12 +45,14 @@ ROLES = ("operator", "reader")
 
 
 class WebAccessFileError(ConfigError):
-    """A token or accounts file that cannot be used: missing, empty, malformed, or readable by others."""
+    """A token or accounts file that cannot be used: missing, empty, malformed, or readable by
+    others."""
 
 
 @dataclass(frozen=True)
 class Session:
-    """One login: who (``token`` for the token's holder), whether it may command, when it ends (clock s)."""
+    """One login: who (``token`` for the token's holder), whether it may command, when it ends
+    (clock s)."""
 
     user: str
     can_command: bool
@@ -57,7 +60,8 @@ class Session:
 
 
 def _host_port(netloc: str, default_port: int) -> tuple[str, int] | None:
-    """``name[:port]`` (IPv6 in brackets) as a lower-case name and a port; None if it does not parse."""
+    """``name[:port]`` (IPv6 in brackets) as a lower-case name and a port; None if it does not
+    parse."""
     try:
         parts = urlsplit("//" + netloc)
         name, port = parts.hostname, parts.port
@@ -75,7 +79,8 @@ def allowed_hosts(
 
     The listen address itself (a loopback one in all its spellings; a wildcard ``0.0.0.0``/``::``
     only as loopback, since its other names are unknown here), and each ``NAME[:PORT]`` of
-    ``extra`` (``--allow-host``; no port: the listen port). Raises :class:`ConfigError` on a bad name.
+    ``extra`` (``--allow-host``; no port: the listen port). Raises :class:`ConfigError` on a bad
+    name.
     """
     hosts = set()
     listen = listen_host.strip("[]").lower()
@@ -138,8 +143,9 @@ def write_token_file(path: Path) -> str:
 
 
 def read_accounts(path: Path) -> dict[str, tuple[str, str]]:
-    """``--accounts``: ``{user: (role, password)}`` from ``user:password`` lines (role ``operator``) or
-    ``user:reader:password`` / ``user:operator:password``; ``#`` comments and blank lines skipped."""
+    """``--accounts``: ``{user: (role, password)}`` from ``user:password`` lines (role ``operator``)
+    or ``user:reader:password`` / ``user:operator:password``; ``#`` comments and blank lines
+    skipped."""
     accounts: dict[str, tuple[str, str]] = {}
     for n, line in enumerate(read_secret_file(path, "--accounts").splitlines(), 1):
         line = line.strip()
@@ -214,7 +220,8 @@ class Door:
         return hp in self.hosts
 
     def origin_ok(self, origin: str) -> bool:
-        """An ``Origin`` header is ``http(s)://`` an allowed host (``null`` and other schemes are not)."""
+        """An ``Origin`` header is ``http(s)://`` an allowed host (``null`` and other schemes are
+        not)."""
         try:
             parts = urlsplit(origin)
             port = parts.port
@@ -300,8 +307,9 @@ class Door:
         return found
 
     def holds(self, session: Session | None, sid: str | None) -> bool:
-        """Whether the login a socket came with still holds: not expired, and its cookie's (if it came
-        with one) not logged out. A socket without a login (an anonymous reader) holds none: False."""
+        """Whether the login a socket came with still holds: not expired, and its cookie's (if it
+        came with one) not logged out. A socket without a login (an anonymous reader) holds none:
+        False."""
         if session is None or session.expires_s <= self.clock():
             return False
         return sid is None or self.session(sid) is session

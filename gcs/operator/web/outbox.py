@@ -1,4 +1,5 @@
-"""One browser's pending messages: latest value per key, bounded, so a slow browser costs only itself.
+"""One browser's pending messages: latest value per key, bounded, so a slow browser costs only
+itself.
 
 The server puts every message for a browser here and the browser's sender takes them all at
 once when its socket is free (:meth:`Outbox.take`). A message with a key (a vessel's state,

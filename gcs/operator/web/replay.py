@@ -1,10 +1,11 @@
 """Replay for the web console: a GCS's recorded ``states.jsonl`` played back at a chosen speed.
 
 The GCS's ``states_out`` file holds one JSON object a line, the ``oceano.state/1`` and
-``oceano.path/1`` payloads it published (and raw GNSS and sample records, skipped here). :func:`read_states` reads and checks
-them; :func:`play` hands them to a :class:`gcs.operator.web.feed.WebFeed` as if they came from the bus,
-paced by their ``t_s`` (simulated or GCS seconds) divided by ``speed``. A tlog
-(:func:`read_tlog_states`) is played as the states the fusion makes from it again (no paths).
+``oceano.path/1`` payloads it published (and raw GNSS and sample records, skipped here).
+:func:`read_states` reads and checks them; :func:`play` hands them to a
+:class:`gcs.operator.web.feed.WebFeed` as if they came from the bus, paced by their ``t_s``
+(simulated or GCS seconds) divided by ``speed``. A tlog (:func:`read_tlog_states`) is played as the
+states the fusion makes from it again (no paths).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ class ReplayFileError(GcsError, ValueError):
 
 
 def read_tlog_states(path: str | Path, fleet: str) -> list[tuple[float, Received]]:
-    """``(t_s, event)`` of the states the fusion makes again from a GCS's tlog (:func:`gcs.records.replay.replay_states`)."""
+    """``(t_s, event)`` of the states the fusion makes again from a GCS's tlog
+    (:func:`gcs.records.replay.replay_states`)."""
     from gcs.records.replay import replay_states
 
     out = []
@@ -62,7 +64,8 @@ def read_states(
     """``(t_s, event)`` of every state, path or link record of ``path``, in file order.
 
     Other records (raw GNSS, samples) are skipped; a record without ``t_s`` (a path) takes the
-    time of the record before it (or of the first state, before any). Raises :class:`ReplayFileError` naming the file and line.
+    time of the record before it (or of the first state, before any). Raises
+    :class:`ReplayFileError` naming the file and line.
     """
     kinds = {schema: kind for kind, schema in SCHEMAS.items()}
     out: list[tuple[float | None, Received]] = []

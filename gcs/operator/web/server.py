@@ -3,8 +3,8 @@
 :class:`WebServer` is an aiohttp application. ``GET /`` is the page (its script and style ship
 in this package, ``static/``: nothing comes from a network), ``GET /ws`` a browser's
 WebSocket and ``GET /stats`` the server's counters. A browser first gets a ``hello`` (fleet,
-base map, verbs) and the snapshot of the fleet (:meth:`gcs.operator.web.feed.WebFeed.snapshot`), then
-frames, each a JSON array of messages, at most ``max_rate_hz`` a second. Every message for a
+base map, verbs) and the snapshot of the fleet (:meth:`gcs.operator.web.feed.WebFeed.snapshot`),
+then frames, each a JSON array of messages, at most ``max_rate_hz`` a second. Every message for a
 browser goes through its own :class:`gcs.operator.web.outbox.Outbox` and its own sender task: a slow
 browser's socket only holds up its sender (its kernel buffer is kept small,
 :data:`SEND_BUFFER_BYTES`, so that happens at once), its outbox keeps the latest value per key,
@@ -18,12 +18,12 @@ decided here: it goes to the GCS's ``command`` queryable as this server's Zenoh 
 Zenoh's access control lets it through or not; the page greys the buttons when the account
 does not reach the queryable, and every command gets its reply (or the timeout) shown.
 Who may come in is :mod:`gcs.operator.web.gate`'s (every request's Host and Origin, the login, the
-headers; policy in :mod:`gcs.operator.web.guard`): a browser without a login gets the login form, no socket
-and no stats, unless the server lets anonymous browsers watch (``anonymous_read``: a read-only
-socket, no verbs). Sockets are bounded so that a full house never refuses a logged-in browser:
-anonymous ones are capped apart (:data:`MAX_ANONYMOUS`, :data:`MAX_ANONYMOUS_PER_ADDRESS`) and the
-oldest of them is closed to let a logged-in one in past :data:`MAX_CLIENTS`; one login holds at
-most :data:`MAX_PER_SESSION`; a socket that answers no ping is closed (:data:`HEARTBEAT_S`).
+headers; policy in :mod:`gcs.operator.web.guard`): a browser without a login gets the login form, no
+socket and no stats, unless the server lets anonymous browsers watch (``anonymous_read``: a
+read-only socket, no verbs). Sockets are bounded so that a full house never refuses a logged-in
+browser: anonymous ones are capped apart (:data:`MAX_ANONYMOUS`, :data:`MAX_ANONYMOUS_PER_ADDRESS`)
+and the oldest of them is closed to let a logged-in one in past :data:`MAX_CLIENTS`; one login holds
+at most :data:`MAX_PER_SESSION`; a socket that answers no ping is closed (:data:`HEARTBEAT_S`).
 """
 
 from __future__ import annotations
@@ -107,7 +107,8 @@ class _Client:
         self.ws = ws
         self.outbox = outbox
         #: The client's IP address; the login it came with (None: anonymous) and that login's cookie
-        #: (None: the token sent with the request); its key for the per-login bound; whether it may command.
+        #: (None: the token sent with the request); its key for the per-login bound; whether it may
+        #: command.
         self.address = address
         self.session = session
         self.sid = sid
@@ -279,13 +280,15 @@ class WebServer:
         }
 
     def _logged_out(self, sid: str) -> None:
-        """A login's cookie was logged out: its sockets are closed (its page then asks for a login)."""
+        """A login's cookie was logged out: its sockets are closed (its page then asks for a
+        login)."""
         for client in [c for c in self.clients if c.sid == sid]:
             self.counts["closed_logged_out"] += 1
             self._spawn(client.ws.close(message=b"logged out"))
 
     def _admit(self, address: str, session: Session | None, login: str | None) -> None:
-        """Room for one more socket, or an HTTP error (counted); a logged-in one may close the oldest anonymous."""
+        """Room for one more socket, or an HTTP error (counted); a logged-in one may close the
+        oldest anonymous."""
         everyone = self.clients | self._joining  # a socket in its handshake holds its room already
         if session is None:
             anonymous = [c for c in everyone if c.login is None]
@@ -323,7 +326,8 @@ class WebServer:
         if session is None and not self.door.anonymous_read:
             self.gate.refuse_no_login()
         address = request.remote or "?"
-        # A cookie's login is its session; the token sent with the request: its holder at this address.
+        # A cookie's login is its session; the token sent with the request: its holder at this
+        # address.
         sid = request.cookies.get(self.gate.cookie)
         sid = sid if session is not None and self.door.session(sid) is session else None
         login = sid or (None if session is None else f"{session.user}@{address}")
