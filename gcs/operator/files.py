@@ -31,13 +31,16 @@ READ_TIMEOUT_S = 2.0
 #: Reads at once (threads that a hung read may hold).
 MAX_READS = 2
 
+#: A ReadAhead's default source: no folder, so every read is refused.
+_NO_FILES = FileAccess(folders=())
+
 
 @dataclass(frozen=True)
 class ReadAhead(FileAccess):
     """A :class:`FileAccess` that reads through ``source`` and keeps what it read and parsed, to
     serve it again from memory."""
 
-    source: FileAccess = FileAccess(folders=())
+    source: FileAccess = _NO_FILES
     texts: dict = field(default_factory=dict, compare=False)
     parsed: dict = field(default_factory=dict, compare=False)
 
@@ -59,7 +62,8 @@ class ReadAhead(FileAccess):
 
 
 def named_files(request: object) -> list[tuple[str, str]]:
-    """The files a command names, as ``(kind, name)``: ``assign mission=``, ``survey area= lines=``."""
+    """The files a command names, as ``(kind, name)``: ``assign mission=``,
+    ``survey area= lines=``."""
     if not isinstance(request, dict):
         return []
     wanted = {"assign": ("mission",), "survey": ("area", "lines")}.get(request.get("verb"), ())
@@ -67,7 +71,8 @@ def named_files(request: object) -> list[tuple[str, str]]:
 
 
 class OperatorFiles:
-    """See the module docstring. ``access``: the folder-bound reader; ``origin``: the fleet's frame."""
+    """See the module docstring. ``access``: the folder-bound reader; ``origin``: the fleet's
+    frame."""
 
     def __init__(
         self,

@@ -3,7 +3,8 @@
 The live GCS writes every datagram to its tlog before processing it; feeding the records to a
 fresh :class:`~gcs.core.GcsCore` in file order reproduces every fused state it published. The
 frames the GCS itself sent (system id 255; the tlog holds both directions) are skipped. A rotated
-log (its index, base name or folder; :func:`gcs.records.tlog.tlog_files`) is read file after file, as one.
+log (its index, base name or folder; :func:`gcs.records.tlog.tlog_files`) is read file after file,
+as one.
 """
 
 from __future__ import annotations
@@ -23,8 +24,13 @@ def source_system(frame: bytes) -> int:
     return frame[5] if frame[0] == MAGIC_V2 else frame[3]
 
 
-def replay_states(path: str | Path, config: CoreConfig = CoreConfig()) -> Iterator[dict]:
-    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in order."""
+#: The default configuration of a replay (one instance, frozen).
+_DEFAULT_CONFIG = CoreConfig()
+
+
+def replay_states(path: str | Path, config: CoreConfig = _DEFAULT_CONFIG) -> Iterator[dict]:
+    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in
+    order."""
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
     for t_s, frame in read_tlogs(path):

@@ -1,4 +1,5 @@
-"""The service's ``--states-out`` file: one JSON object a line, of what it published and what it heard.
+"""The service's ``--states-out`` file: one JSON object a line, of what it published and what it
+heard.
 
 :class:`StatesWriter` is the one writer of that file (``oceano.state/1`` and ``oceano.path/1``
 payloads as published, a stock boat's samples as MAVSDK gave them, ``oceano.sample/1``, and its
@@ -11,7 +12,8 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable
-from typing import Any
+from contextlib import ExitStack
+from typing import Any, TextIO
 
 from ..schemas import SCHEMA_GNSS, SCHEMA_SAMPLE
 from ..vessel_id import split, vessel_id
@@ -21,7 +23,12 @@ class StatesWriter:
     """Append JSON lines to ``path`` (None: write nothing)."""
 
     def __init__(self, path: str | None) -> None:
-        self._file = open(path, "a", buffering=1) if path else None
+        # The file stays open for the writer's life: the stack is handed to self, close() closes it.
+        self._file: TextIO | None = None
+        with ExitStack() as stack:
+            if path:
+                self._file = stack.enter_context(open(path, "a", buffering=1))
+            self._closing = stack.pop_all()
 
     @property
     def enabled(self) -> bool:
@@ -33,7 +40,8 @@ class StatesWriter:
             self._file.write(json.dumps(record, separators=(",", ":")) + "\n")
 
     def fix(self, vid: int, t_s: float, x_m: float, y_m: float) -> None:
-        """A stock boat's receiver fix (GPS_RAW_INT, local ENU m): for the fused-vs-raw check only."""
+        """A stock boat's receiver fix (GPS_RAW_INT, local ENU m): for the fused-vs-raw check
+        only."""
         self.write(
             {
                 "schema": SCHEMA_GNSS,
@@ -46,7 +54,8 @@ class StatesWriter:
         )
 
     def samples(self, network: int, sysid: int, samples: Iterable[Any]) -> None:
-        """A stock boat's samples (:class:`dialect.messages.VesselSample`) as they reached the core."""
+        """A stock boat's samples (:class:`dialect.messages.VesselSample`) as they reached the
+        core."""
         for smp in samples:
             self.write(
                 {
@@ -61,9 +70,8 @@ class StatesWriter:
             )
 
     def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
+        self._file = None
+        self._closing.close()
 
 
 __all__ = ["StatesWriter"]

@@ -3,8 +3,8 @@
 :class:`WebServer` is an aiohttp application. ``GET /`` is the page (its script and style ship
 in this package, ``static/``: nothing comes from a network), ``GET /ws`` a browser's
 WebSocket and ``GET /stats`` the server's counters. A browser first gets a ``hello`` (fleet,
-base map, verbs) and the snapshot of the fleet (:meth:`gcs.operator.web.feed.WebFeed.snapshot`), then
-frames, each a JSON array of messages, at most ``max_rate_hz`` a second. Every message for a
+base map, verbs) and the snapshot of the fleet (:meth:`gcs.operator.web.feed.WebFeed.snapshot`),
+then frames, each a JSON array of messages, at most ``max_rate_hz`` a second. Every message for a
 browser goes through its own :class:`gcs.operator.web.outbox.Outbox` and its own sender task: a slow
 browser's socket only holds up its sender (its kernel buffer is kept small,
 :data:`SEND_BUFFER_BYTES`, so that happens at once), its outbox keeps the latest value per key,
@@ -18,12 +18,12 @@ decided here: it goes to the GCS's ``command`` queryable as this server's Zenoh 
 Zenoh's access control lets it through or not; the page greys the buttons when the account
 does not reach the queryable, and every command gets its reply (or the timeout) shown.
 Who may come in is :mod:`gcs.operator.web.gate`'s (every request's Host and Origin, the login, the
-headers; policy in :mod:`gcs.operator.web.guard`): a browser without a login gets the login form, no socket
-and no stats, unless the server lets anonymous browsers watch (``anonymous_read``: a read-only
-socket, no verbs). Sockets are bounded so that a full house never refuses a logged-in browser:
-anonymous ones are capped apart (:data:`MAX_ANONYMOUS`, :data:`MAX_ANONYMOUS_PER_ADDRESS`) and the
-oldest of them is closed to let a logged-in one in past :data:`MAX_CLIENTS`; one login holds at
-most :data:`MAX_PER_SESSION`; a socket that answers no ping is closed (:data:`HEARTBEAT_S`).
+headers; policy in :mod:`gcs.operator.web.guard`): a browser without a login gets the login form, no
+socket and no stats, unless the server lets anonymous browsers watch (``anonymous_read``: a
+read-only socket, no verbs). Sockets are bounded so that a full house never refuses a logged-in
+browser: anonymous ones are capped apart (:data:`MAX_ANONYMOUS`, :data:`MAX_ANONYMOUS_PER_ADDRESS`)
+and the oldest of them is closed to let a logged-in one in past :data:`MAX_CLIENTS`; one login holds
+at most :data:`MAX_PER_SESSION`; a socket that answers no ping is closed (:data:`HEARTBEAT_S`).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import time
 from collections import Counter
 from collections.abc import Awaitable, Callable, Iterable
 from importlib import resources
+from typing import Any
 
 import orjson
 from aiohttp import WSMsgType, web
@@ -106,7 +107,8 @@ class _Client:
         self.ws = ws
         self.outbox = outbox
         #: The client's IP address; the login it came with (None: anonymous) and that login's cookie
-        #: (None: the token sent with the request); its key for the per-login bound; whether it may command.
+        #: (None: the token sent with the request); its key for the per-login bound; whether it may
+        #: command.
         self.address = address
         self.session = session
         self.sid = sid
@@ -166,6 +168,8 @@ class WebServer:
         self.mode = mode
         self.clients: set[_Client] = set()
         self._joining: set[_Client] = set()
+        # Fire-and-forget closes and commands: held here until done, so none is collected midway.
+        self._tasks: set[asyncio.Future] = set()
         self._serial = 0
         self.counts: Counter[str] = Counter()
         self.door = door if door is not None else Door(frozenset())
@@ -186,6 +190,12 @@ class WebServer:
         )
         self._runner: web.AppRunner | None = None
         self._static_cache: dict[str, bytes] = {}
+
+    def _spawn(self, awaitable: Awaitable[Any]) -> None:
+        """Run ``awaitable`` as a task of its own, referenced by the server until it is done."""
+        task = asyncio.ensure_future(awaitable)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
     # ------------------------------------------------------------------ lifecycle
     async def start(self, host: str, port: int) -> tuple[str, int]:
@@ -270,13 +280,15 @@ class WebServer:
         }
 
     def _logged_out(self, sid: str) -> None:
-        """A login's cookie was logged out: its sockets are closed (its page then asks for a login)."""
+        """A login's cookie was logged out: its sockets are closed (its page then asks for a
+        login)."""
         for client in [c for c in self.clients if c.sid == sid]:
             self.counts["closed_logged_out"] += 1
-            asyncio.ensure_future(client.ws.close(message=b"logged out"))
+            self._spawn(client.ws.close(message=b"logged out"))
 
     def _admit(self, address: str, session: Session | None, login: str | None) -> None:
-        """Room for one more socket, or an HTTP error (counted); a logged-in one may close the oldest anonymous."""
+        """Room for one more socket, or an HTTP error (counted); a logged-in one may close the
+        oldest anonymous."""
         everyone = self.clients | self._joining  # a socket in its handshake holds its room already
         if session is None:
             anonymous = [c for c in everyone if c.login is None]
@@ -306,7 +318,7 @@ class WebServer:
                 )
             oldest = min(anonymous, key=lambda c: c.serial)
             self.clients.discard(oldest)
-            asyncio.ensure_future(oldest.ws.close(message=b"room made for a logged-in browser"))
+            self._spawn(oldest.ws.close(message=b"room made for a logged-in browser"))
             self.counts["evicted_anonymous"] += 1
 
     async def _socket(self, request: web.Request) -> web.StreamResponse:
@@ -314,7 +326,8 @@ class WebServer:
         if session is None and not self.door.anonymous_read:
             self.gate.refuse_no_login()
         address = request.remote or "?"
-        # A cookie's login is its session; the token sent with the request: its holder at this address.
+        # A cookie's login is its session; the token sent with the request: its holder at this
+        # address.
         sid = request.cookies.get(self.gate.cookie)
         sid = sid if session is not None and self.door.session(sid) is session else None
         login = sid or (None if session is None else f"{session.user}@{address}")
@@ -431,7 +444,7 @@ class WebServer:
             )
         if not self.door.holds(client.session, client.sid):
             self._refuse(client, "login_ended", cid, "this browser's login has ended: log in again")
-            asyncio.ensure_future(client.ws.close(message=b"login ended"))
+            self._spawn(client.ws.close(message=b"login ended"))
             return
         verb = msg.get("verb")
         if verb not in WEB_VERBS:
@@ -448,7 +461,7 @@ class WebServer:
         payload = {"verb": verb, **{k: msg[k] for k in WEB_ARGS if k in msg}}
         client.in_flight += 1
         self.counts["commands"] += 1
-        asyncio.ensure_future(self._command(client, cid, payload))
+        self._spawn(self._command(client, cid, payload))
 
     async def _command(self, client: _Client, cid: int, payload: dict) -> None:
         try:
