@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import pymap3d
 
 from planner.errors import PlannerInputError
@@ -46,7 +47,7 @@ class GeoOrigin:
 
 
 def to_local(
-    lat_deg: np.ndarray, lon_deg: np.ndarray, origin: GeoOrigin
+    lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, origin: GeoOrigin
 ) -> tuple[np.ndarray, np.ndarray]:
     """Geodetic → local ENU.
 
@@ -70,7 +71,7 @@ def to_local(
 
 
 def to_geodetic(
-    x_m: np.ndarray, y_m: np.ndarray, origin: GeoOrigin
+    x_m: npt.ArrayLike, y_m: npt.ArrayLike, origin: GeoOrigin
 ) -> tuple[np.ndarray, np.ndarray]:
     """Local ENU (on the origin's tangent plane, up = 0) → geodetic latitude/longitude, degrees."""
     x = np.asarray(x_m, dtype=float)

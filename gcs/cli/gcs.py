@@ -425,7 +425,7 @@ class _Words(logging.Formatter):
 
 
 def setup_logging(verbose: bool = False, quiet: bool = False) -> None:
-    """stderr: the service's news at INFO (see :data:`gcs.service.shell.words`), everything else
+    """stderr: the service's news at INFO (see :data:`gcs.service.words`), everything else
     from WARNING; ``verbose`` shows all of INFO, ``quiet`` only errors."""
     from gcs.service.shell import words
 

@@ -1,7 +1,7 @@
 """The mesh's news carried out on the service's loop: a takeover, a fence, a conflict, a standby's
 paths.
 
-:class:`MeshWatch` is what :class:`gcs.service.shell.GcsService` calls once a tick when it runs
+:class:`MeshWatch` is what :class:`gcs.service.GcsService` calls once a tick when it runs
 among other GCS processes: it drains what the :class:`~gcs.mesh.shell.MeshShell` heard and its role
 decided, installs the primary's paths while this GCS stands by (:func:`gcs.mesh.adopt.adopt_path`),
 and on a takeover replans every network (:func:`~gcs.mesh.adopt.take_over`), declares the
@@ -22,7 +22,7 @@ from .role import ClaimConflict, Fenced, TookOver
 from .shell import MeshShell
 
 log = logging.getLogger("oceano.gcs")
-#: The service's news logger (:data:`gcs.service.shell.words`): a takeover is said without ``-v``.
+#: The service's news logger (:data:`gcs.service.words`): a takeover is said without ``-v``.
 words = logging.getLogger("oceano.gcs.events")
 LISTEN_PERIOD_S = 1.0  # GCS seconds between the empty datagrams that say where this radio listens
 

@@ -3,10 +3,10 @@ states file.
 
 :class:`FleetPublisher` carries out the core's :class:`~gcs.core.Publish` and
 :class:`~gcs.core.Alive` actions: a state payload is stamped with the Unix time it was published,
-states and paths go to the ``--states-out`` file (:class:`~gcs.service.shell.states.StatesWriter`),
+states and paths go to the ``--states-out`` file (:class:`~gcs.service.states.StatesWriter`),
 and everything to Zenoh (:class:`gcs.bus.FleetBus`) unless this GCS only listens (a standby of the
 mesh says nothing of vessels on the bus: the primary does). A bus failure never stops fusion: it
-is counted (:meth:`~gcs.service.shell.stats.ServiceStats.fault`).
+is counted (:meth:`~gcs.service.stats.ServiceStats.fault`).
 """
 
 from __future__ import annotations

@@ -2,12 +2,12 @@
 
 :class:`GcsService` only composes: it holds the sans-IO :class:`gcs.core.GcsCore`, one
 collaborator per job around it, and carries the core's actions to them: the oceano links and
-the tlog (:mod:`gcs.service.shell.links`), the stock autopilots over MAVSDK
-(:mod:`gcs.service.shell.standard`), MAVLink out (:mod:`gcs.service.shell.proxies`), the state DB
-(:mod:`gcs.service.shell.persistence`), the bus and the ``--states-out`` lines
-(:mod:`gcs.service.shell.publisher`, :mod:`gcs.service.shell.states`), the words
-(:mod:`gcs.service.shell.words`), the commands (:mod:`gcs.service.shell.commands`), its reports
-(:mod:`gcs.service.shell.report`), the survey (:mod:`gcs.survey.shell`) and, among several GCS, the
+the tlog (:mod:`gcs.service.links`), the stock autopilots over MAVSDK
+(:mod:`gcs.service.standard`), MAVLink out (:mod:`gcs.service.proxies`), the state DB
+(:mod:`gcs.service.persistence`), the bus and the ``--states-out`` lines
+(:mod:`gcs.service.publisher`, :mod:`gcs.service.states`), the words
+(:mod:`gcs.service.words`), the commands (:mod:`gcs.service.commands`), its reports
+(:mod:`gcs.service.report`), the survey (:mod:`gcs.survey.shell`) and, among several GCS, the
 mesh (:mod:`gcs.mesh`). Operator commands arrive on a Zenoh thread and are handed to the event loop,
 so the core is only ever touched from one thread.
 """

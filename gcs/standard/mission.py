@@ -243,18 +243,19 @@ class StandardMission(MissionBook):
             self.retries_total += 1
             self._retry_at = now_s + self.retry_s
             if self.window is not None and up.first_k > self.window.first_k:
-                self._unconfirmed = (up, self._seq_at(up))
+                self._unconfirmed = (up, self._seq_at(self.window, up))
             return
         self.last_ack_delay_s = now_s - self._upload_started
         self._take(up)
 
-    def _seq_at(self, up: MissionWindow) -> int:
-        """The seq the boat heads to in the window it holds when ``up`` (which starts there)
-        begins."""
-        return max(2, up.first_k - self.window.first_k + 1)
+    @staticmethod
+    def _seq_at(held: MissionWindow, up: MissionWindow) -> int:
+        """The seq the boat heads to in the window it holds (``held``) when ``up`` (which starts
+        there) begins."""
+        return max(2, up.first_k - held.first_k + 1)
 
     def _take(self, up: MissionWindow) -> None:
-        self._resync_below = 0 if self.window is None else self._seq_at(up)
+        self._resync_below = 0 if self.window is None else self._seq_at(self.window, up)
         self.window = up
         self.windows_acked += 1
 

@@ -62,10 +62,11 @@ class SampleBuilder:
             return self._sample(f)
         return None
 
-    def _fresh(self, s: _Stamped | None, t_ms: int) -> bool:
-        return (
-            s is not None and abs(serial_delta(s.t_ms, t_ms, UINT32_RANGE)) <= self.fresh_ms
-        )  # over the wrap too
+    def _fresh(self, s: _Stamped | None, t_ms: int) -> _Stamped | None:
+        """``s`` when it is within ``fresh_ms`` of ``t_ms`` (over the wrap too), else None."""
+        if s is not None and abs(serial_delta(s.t_ms, t_ms, UINT32_RANGE)) <= self.fresh_ms:
+            return s
+        return None
 
     def _sample(self, f: dict) -> VesselSample:
         t_ms = int(f["time_boot_ms"])
@@ -78,16 +79,16 @@ class SampleBuilder:
             int(f["vy"]) / 100.0,
             int(f["vx"]) / 100.0,
         )  # NED north/east → ENU east/north
-        if self._fresh(self._att, t_ms):
-            yaw, yawspeed = self._att.values
+        if (att := self._fresh(self._att, t_ms)) is not None:
+            yaw, yawspeed = att.values
             vals[6] = enu_from_compass(yaw)
             vals[7] = -yawspeed
             self.counts["attitude_used"] += 1
         elif int(f.get("hdg", 65535)) != 65535:
             vals[6] = enu_from_compass_deg(int(f["hdg"]) / 100.0)
             self.counts["hdg_used"] += 1
-        if self._fresh(self._imu, t_ms):
-            vals[4], vals[5] = self._imu.values
+        if (imu := self._fresh(self._imu, t_ms)) is not None:
+            vals[4], vals[5] = imu.values
             self.counts["imu_used"] += 1
         self.counts["positions"] += 1
         return VesselSample.from_readings(t_ms, vals, Valid.ALL)

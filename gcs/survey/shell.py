@@ -1,6 +1,6 @@
 """The survey desk inside the running GCS: the config's survey, the state DB, the bus (thin I/O).
 
-:class:`SurveyShell` is what :class:`gcs.service.shell.GcsService` holds: it registers the
+:class:`SurveyShell` is what :class:`gcs.service.GcsService` holds: it registers the
 ``survey`` verb with the core, feeds the desk the core's actions, starts the configured survey
 (``[survey]`` in the GCS config) once every vessel it names has a position, puts the desk's payloads
 on ``oceano/<fleet>/survey/<id>/...``, and writes the survey records to the state DB at most every
