@@ -187,7 +187,7 @@ def main() -> None:
     encs = [Encoder(k + 1, 1) for _, k in vessels]
     noise = itertools.cycle(np.random.default_rng(0).normal(0, 0.5, (1 << 16, 2)).tolist())
     folder = Path(tempfile.mkdtemp(prefix="oceano-soak-"))
-    tlog, db = (None, None) if args.no_files else (folder / "gcs.records.tlog", folder / "state.db")
+    tlog, db = (None, None) if args.no_files else (folder / "gcs.tlog", folder / "state.db")
     wal = None if db is None else Path(f"{db}-wal")
     extra = [] if args.no_files else ["--tlog", str(tlog), "--state-db", str(db), "--fresh-state"]
     sub_out, plan_file = folder / "subscriber.jsonl", folder / "plan.json"

@@ -1,9 +1,9 @@
 """``oceano logdump LOG [MAVLOGDUMP OPTIONS]``: pymavlink's mavlogdump with the oceano dialect.
 
-The log comes first, then the tool's own options, all handed on (``oceano logdump gcs.records.tlog
+The log comes first, then the tool's own options, all handed on (``oceano logdump gcs.tlog
 --types OCEANO_SAMPLE_BATCH`` runs ``mavlogdump.py --dialect oceano --types
-OCEANO_SAMPLE_BATCH gcs.records.tlog``); ``--tool mavgraph`` before the log runs mavgraph instead
-(``oceano logdump --tool mavgraph gcs.records.tlog GLOBAL_POSITION_INT.lat``). See
+OCEANO_SAMPLE_BATCH gcs.tlog``); ``--tool mavgraph`` before the log runs mavgraph instead
+(``oceano logdump --tool mavgraph gcs.tlog GLOBAL_POSITION_INT.lat``). See
 :mod:`gcs.records.logtools`.
 
 A rotated log (its index ``run.tlog.index``, its base name ``run.tlog`` or its folder) is read

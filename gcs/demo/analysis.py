@@ -433,8 +433,8 @@ def load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
     if (cfg.out / "truth_std.npz").exists():
         truth.update(load_truth(cfg.out / "truth_std.npz"))
     gnss = (
-        load_raw_gnss(cfg.out / "gcs.records.tlog")
-        if (cfg.out / "gcs.records.tlog").exists()
+        load_raw_gnss(cfg.out / "gcs.tlog")
+        if (cfg.out / "gcs.tlog").exists()
         else {}
     )
     gnss.update(load_standard_samples(cfg.out / "states.jsonl"))

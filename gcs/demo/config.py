@@ -39,7 +39,7 @@ class DemoConfig:
     )
     state_db: bool = False  # the GCS's state DB (gcs.db) beside the tlog
     tlog_rotate_mb: float = (
-        0.0  # the tlog rotated at this size (files gcs-<UTC start>.tlog); 0: one gcs.records.tlog
+        0.0  # the tlog rotated at this size (files gcs-<UTC start>.tlog); 0: one gcs.tlog
     )
 
     @property

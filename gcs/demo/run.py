@@ -90,9 +90,9 @@ def _write_gcs_config(
     lines = ['fleet = "demo"', 'states_out = "states.jsonl"']
     lines += ['state_db = "gcs.db"'] if cfg.state_db else []
     lines += (
-        ['tlog = "gcs.records.tlog"', ""]
+        ['tlog = "gcs.tlog"', ""]
         if not cfg.tlog_rotate_mb
-        else ["", "[tlog]", 'path = "gcs.records.tlog"', f"rotate_mb = {cfg.tlog_rotate_mb:g}", ""]
+        else ["", "[tlog]", 'path = "gcs.tlog"', f"rotate_mb = {cfg.tlog_rotate_mb:g}", ""]
     )
     lines += ["[[link]]", f'url = "udpin:127.0.0.1:{gcs_port}"', ""]
     if std_port is not None:
@@ -357,10 +357,10 @@ def run_demo(
     cfg.out.mkdir(parents=True, exist_ok=True)
     for stale in (
         "states.jsonl",
-        "gcs.records.tlog",
+        "gcs.tlog",
         "gcs.db",
         "gcs.db-wal",
-        "gcs.records.tlog.index",
+        "gcs.tlog.index",
         "truth_std.npz",
         "link_std.json",
         "sim_summary.json",

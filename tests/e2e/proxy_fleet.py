@@ -70,7 +70,7 @@ def proxy_fleet(
                 "--mavlink-out",
                 f"udpin:127.0.0.1:{proxy_port}",
                 "--tlog",
-                str(out / "gcs.records.tlog"),
+                str(out / "gcs.tlog"),
                 "--states-out",
                 str(out / "states.jsonl"),
                 "--summary-out",

@@ -111,7 +111,7 @@ def session(tmp_path_factory):
     steps["text"] = mp.text()
     steps["states"] = _states(out)
     steps["way"] = (out / "way_2.txt").read_text()
-    steps["tlog"] = out / "gcs.records.tlog"
+    steps["tlog"] = out / "gcs.tlog"
     return steps
 
 

@@ -30,7 +30,7 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
     mission = tmp_path / "mission.toml"
     mission.write_text(MISSION)
     port = free_udp_port()
-    db, tlog = tmp_path / "gcs.db", tmp_path / "gcs.records.tlog"
+    db, tlog = tmp_path / "gcs.db", tmp_path / "gcs.tlog"
 
     def gcs(states: Path, summary: Path | None = None):
         args = [

@@ -28,7 +28,7 @@ async def _scenario(
         fleet="t",
         links=(LinkConfig("udpin:127.0.0.1:0"),),
         mavlink_out=f"udpout:127.0.0.1:{out_port}",
-        tlog=str(tmp_path / "gcs.records.tlog"),
+        tlog=str(tmp_path / "gcs.tlog"),
         states_out=str(tmp_path / "states.jsonl"),
     )
     stop = asyncio.Event()
@@ -161,7 +161,7 @@ def test_service_fuses_publishes_logs_and_shows_mavlink_out(tmp_path: Path) -> N
     # Replaying the tlog gives the same fused states.
     live = [json.loads(line) for line in (tmp_path / "states.jsonl").read_text().splitlines()]
     live = [p for p in live if p["schema"] == "oceano.state/1"]
-    replayed = list(replay_states(tmp_path / "gcs.records.tlog", service.core.config))
+    replayed = list(replay_states(tmp_path / "gcs.tlog", service.core.config))
     live = [p for p in live if p["sysid"] != 9]
     replayed = [p for p in replayed if p["sysid"] != 9]
     assert len(replayed) == len(live) == 120

@@ -334,7 +334,7 @@ def test_tlog_a_torn_record_is_truncated_and_writing_resumes(
     tmp_path: Path, monkeypatch, caplog
 ) -> None:
     clock = _Clock()
-    path = tmp_path / "gcs.records.tlog"
+    path = tmp_path / "gcs.tlog"
     w = TlogWriter(path, clock=clock)
     assert w.write(1.0, FRAME)
     real = os.write
@@ -370,7 +370,7 @@ def test_tlog_that_is_a_directory_is_a_clear_error(tmp_path: Path) -> None:
 
 def test_tlog_replaced_by_a_directory_while_running_is_retried(tmp_path: Path) -> None:
     clock = _Clock()
-    path = tmp_path / "gcs.records.tlog"
+    path = tmp_path / "gcs.tlog"
     w = TlogWriter(path, clock=clock)
     w._close_fd()  # as after a failed write
     path.unlink()

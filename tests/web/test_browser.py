@@ -99,7 +99,7 @@ def fleet(tmp_path_factory):
                     "--states-out",
                     str(tmp / "states.jsonl"),
                     "--tlog",
-                    str(tmp / "gcs.records.tlog"),
+                    str(tmp / "gcs.tlog"),
                     "-v",
                 ],
                 log=tmp / "gcs.log",
@@ -478,7 +478,7 @@ def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
     # The tlog of the same run replays too: the fusion again, both vessels.
     from gcs.operator.web.replay import read_tlog_states
 
-    again = read_tlog_states(fleet["tmp"] / "gcs.records.tlog", "web")
+    again = read_tlog_states(fleet["tmp"] / "gcs.tlog", "web")
     assert {e.key for _, e in again} == {"oceano/web/vessel/1/state", "oceano/web/vessel/2/state"}
 
 
