@@ -24,9 +24,7 @@ PY = [sys.executable, "-m", "gcs.cli"]
 PORT_RANGE = range(20000, 32000)
 _LOCK_DIR = Path(tempfile.gettempdir()) / "oceano-test-ports"
 _held: dict[int, object] = {}  # port -> its open, locked file, held until this process ends
-_START = (os.getpid() * 97) % len(
-    PORT_RANGE
-)  # workers start apart, so they seldom try the same lock
+_START = (os.getpid() * 97) % len(PORT_RANGE)  # workers start apart: seldom the same lock
 _next = itertools.cycle(itertools.chain(PORT_RANGE[_START:], PORT_RANGE[:_START]))
 
 
@@ -48,16 +46,18 @@ def free_port() -> int:
         port = next(_next)
         if port in _held:
             continue
-        lock = open(_LOCK_DIR / f"{port}.lock", "w")
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            lock.close()
-            continue
-        if _bindable(port):
-            _held[port] = lock
-            return port
-        lock.close()
+        # The lock file is closed here unless the port is taken: then it is held (pop_all) until
+        # this process ends.
+        with contextlib.ExitStack() as opened:
+            lock = opened.enter_context(open(_LOCK_DIR / f"{port}.lock", "w"))
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                continue
+            if _bindable(port):
+                _held[port] = lock
+                opened.pop_all()
+                return port
     raise RuntimeError(f"no free port in {PORT_RANGE}")
 
 
@@ -84,25 +84,24 @@ def oceano_process(
     (else with the output); terminated (then killed) on exit, whatever happened."""
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    out = open(log, "w") if log is not None else subprocess.PIPE
-    errs = (
-        open(err, "w")
-        if err is not None
-        else subprocess.STDOUT
-        if log is not None
-        else subprocess.PIPE
-    )
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", *args],
-        cwd=REPO,
-        env=env,
-        stdout=out,
-        stderr=errs,
-        text=True,
-    )
-    for f in (out, errs):
-        if hasattr(f, "close"):
-            f.close()
+    # The log files are the child's once it runs: this process closes its copies at once.
+    with contextlib.ExitStack() as files:
+        out = files.enter_context(open(log, "w")) if log is not None else subprocess.PIPE
+        errs = (
+            files.enter_context(open(err, "w"))
+            if err is not None
+            else subprocess.STDOUT
+            if log is not None
+            else subprocess.PIPE
+        )
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "gcs.cli", *args],
+            cwd=REPO,
+            env=env,
+            stdout=out,
+            stderr=errs,
+            text=True,
+        )
     try:
         yield proc
     finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import stat
 
@@ -156,7 +157,7 @@ def test_encoder_timestamps_strictly_increase_within_a_tick_and_if_the_clock_ste
     )
     enc = Encoder(255, 190, signing_key=KEY, clock=lambda: next(times))
     ts = [signature_fields(enc.encode(_arm()))[1] for _ in range(26)]
-    assert all(b > a for a, b in zip(ts, ts[1:]))
+    assert all(b > a for a, b in itertools.pairwise(ts))
     assert ts[0] == 50 * 100_000 and ts[-1] == 60 * 100_000
 
 

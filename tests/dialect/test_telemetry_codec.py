@@ -70,11 +70,11 @@ def test_round_trip_within_half_a_step(rows, coarse, dts, mode, armed, path) -> 
         assume(
             False
         )  # random walks of 12 samples may not fit one frame: refused, as they should be
-    frame = [
+    frame = next(
         f
         for f in FrameParser(datagram=True).feed(Encoder(3, 1).encode(msg))
         if isinstance(f, Frame)
-    ][0]
+    )
     back = Telemetry.from_mavlink(frame.message, STEPS)
     assert back.status == status and back.coarse == coarse
     assert [s.time_boot_ms for s in back.samples] == [s.time_boot_ms for s in samples]

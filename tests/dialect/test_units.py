@@ -75,6 +75,6 @@ def test_the_window_limit_is_the_xmls_points_array() -> None:
     msg = dialect.pymavlink_module().MAVLink_oceano_path_window_message
     assert codec.WINDOW_MAX_POINTS == 40
     assert (
-        codec.WINDOW_MAX_POINTS * codec.WINDOW_POINT_BYTES
-        == msg.array_lengths[msg.ordered_fieldnames.index("points")]
+        msg.array_lengths[msg.ordered_fieldnames.index("points")]
+        == codec.WINDOW_MAX_POINTS * codec.WINDOW_POINT_BYTES
     )

@@ -81,11 +81,11 @@ def _across_the_wrap(n: int = 6) -> list:
 
 
 def _frame(msg):
-    return [
+    return next(
         f
         for f in FrameParser(datagram=True).feed(Encoder(3, 1).encode(msg))
         if isinstance(f, Frame)
-    ][0]
+    )
 
 
 def test_a_sample_batch_across_the_wrap_packs_and_decodes_to_the_wrapped_times() -> None:

@@ -42,7 +42,7 @@ def demo(tmp_path_factory):
 
 
 def test_every_boat_finishes_and_fusion_beats_raw_gnss(demo) -> None:
-    cfg, summary, _ = demo
+    _cfg, summary, _ = demo
     for sysid in ("1", "2", "3"):
         b = summary["boats"][sysid]
         assert b["finished"], (sysid, b)

@@ -92,7 +92,7 @@ def test_mission_completes_over_a_faulty_link(name, params) -> None:
 
 
 def test_a_silent_boat_is_declared_lost_within_3_s() -> None:
-    h, core, sim = _setup(RadioParams(), boats=2)
+    h, core, _sim = _setup(RadioParams(), boats=2)
     h.run(20.0)
     lost: list[tuple[int, float]] = []
     h.on_action = lambda a, t: (

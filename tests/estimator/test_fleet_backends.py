@@ -163,7 +163,7 @@ def test_prediction_is_the_model_transition(backend, kind):
     model = estimator.models.make_model(config.model)
     dts = np.array([1e-3, 0.05, 0.2, 0.61, 0.9, 1.5, 1.99, 2.0, 2.01, 4.0])
     f = FleetFilter(config, backend=backend)
-    for dt in dts:
+    for _dt in dts:
         for c in range(3):  # x0 = 0.1 × unit component c on every axis: x = 0.1 × column c of F
             x0 = np.zeros(9)
             x0[c::3] = 0.1
@@ -254,7 +254,7 @@ def test_non_finite_step_raises_and_writes_nothing(backend):
     f = FleetFilter(backend=backend)
     f.add(np.zeros(9), np.eye(9), 0.0)
     f.add(np.zeros(9), np.eye(9), 0.0)
-    x, P, t = f.state(0)
+    x, _P, t = f.state(0)
     with pytest.raises(EstimatorConfigError, match="finite"):
         f.step(np.array([0, 1]), np.array([0.2, np.inf]), np.zeros((2, 8)), np.ones((2, 8), bool))
     np.testing.assert_array_equal(f.state(0)[0], x)

@@ -66,7 +66,7 @@ def test_a_sequence_gives_the_numbers_of_one_step_per_sample(name, backend) -> N
             np.testing.assert_array_equal(r.mask[b], one.mask[0])
             np.testing.assert_array_equal(r.reason[b], one.reason[0])
             if one.accepted[0]:
-                x, var, t = ref.summary(idx[b : b + 1])
+                x, var, _t = ref.summary(idx[b : b + 1])
                 np.testing.assert_allclose(r.x[b], x[0], rtol=1e-12, atol=1e-12)
                 np.testing.assert_allclose(r.var[b], var[0], rtol=1e-9, atol=1e-12)
             else:

@@ -43,7 +43,7 @@ def test_matches_filterpy_over_1000_masked_steps():
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["subset", "paper"]))
 def test_masked_update_keeps_P_spd_and_ignores_invalid(seed, gain):
     rng = np.random.default_rng(seed)
-    model, R = _model()
+    _, R = _model()
     A = rng.normal(size=(9, 9))
     P = A @ A.T + 1e-3 * np.eye(9)
     x = rng.normal(size=9)

@@ -49,7 +49,7 @@ def test_paper_model_oscillates_iff_kT_above_quarter(k):
     paper = PaperModel((k, k, k), (1e-3, 1e-3, 1e-3))
     complex_modes = np.abs(paper.eigenvalues(dt).imag).max() > 0
     assert complex_modes == (k * dt > 0.25)
-    n_paper, v_paper = _sign_changes(k, dt, PaperModel)
+    n_paper, _v_paper = _sign_changes(k, dt, PaperModel)
     n_drag, v_drag = _sign_changes(k, dt, DragModel)
     assert n_drag == 0 and np.all(np.diff(v_drag) <= 1e-15)  # drag model: monotone decay
     if k * dt > 0.25:

@@ -17,6 +17,7 @@ import numpy as np
 K_V, K_W = 0.5, 1.0  # β_v/m, β_ω/I, 1/s
 A_MAX, ALPHA_MAX = 0.5, 0.1
 SIGMA = np.array([0.5, 0.05, 0.05, 0.5, 0.05, 0.05, 0.02, 0.005])
+SAW_AMP = math.radians(60)  # the heading sawtooth's default amplitude, rad
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,7 @@ def _wrap(a):
 
 
 def _accels(state, t, v_ref, saw_amp, saw_period):
-    x, y, v, th, w = state
+    _x, _y, v, th, w = state
     frac = (t / saw_period) % 1.0
     th_ref = saw_amp * (2.0 * frac - 1.0)
     vdot = float(np.clip(1.0 * (v_ref - v), -0.3, 0.3))  # commanded net surge accel
@@ -42,7 +43,7 @@ def _accels(state, t, v_ref, saw_amp, saw_period):
 
 
 def _f(state, vdot, wdot):
-    x, y, v, th, w = state
+    _x, _y, v, th, w = state
     return np.array([v * math.cos(th), v * math.sin(th), vdot, w, wdot])
 
 
@@ -52,7 +53,7 @@ def boat_run(
     ts=0.2,
     jitter_s=0.01,
     v_ref=2.0,
-    saw_amp=math.radians(60),
+    saw_amp=SAW_AMP,
     saw_period=60.0,
     substeps=8,
 ) -> Run:

@@ -181,7 +181,7 @@ def test_bad_endpoints_are_refused_up_front_in_one_line(endpoint, why):
     assert message.startswith(f"connect {endpoint!r}: ") and why in message
     assert message.endswith("a Zenoh endpoint is PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447")
     assert "\n" not in message
-    with pytest.raises(BusConfigError, match="^listen "):
+    with pytest.raises(BusConfigError, match=r"^listen "):
         BusConfig(listen=(endpoint,))
 
 

@@ -61,8 +61,9 @@ def test_operator_account_commands(secured) -> None:
 def test_no_or_wrong_login_cannot_connect(secured) -> None:
     _, port, _, _ = secured
     for creds in (None, ("console", "wrong"), ("intruder", "x")):
-        with pytest.raises(BusOpenError):
-            with FleetBus(
+        with (
+            pytest.raises(BusOpenError),
+            FleetBus(
                 BusConfig(
                     fleet="sec",
                     mode="client",
@@ -71,8 +72,9 @@ def test_no_or_wrong_login_cannot_connect(secured) -> None:
                     connect_timeout_s=0.5,
                     credentials=creds,
                 )
-            ):
-                pass
+            ),
+        ):
+            pass
 
 
 def test_command_cli_with_the_console_account_is_refused(secured) -> None:

@@ -57,7 +57,7 @@ def _join(
 def test_twelve_boats_switched_on_together_hold_slots_within_5_cycles_at_5_percent_loss(
     seed: int,
 ) -> None:
-    core, sim, radio, h, slot_at, warnings = _join(seed)
+    core, _sim, radio, h, slot_at, warnings = _join(seed)
     assert len(slot_at) == 12, sorted(slot_at)
     plan = core.plan
     assert (len(plan.slots), plan.rate_hz, plan.cycle_s) == (12, 5.0, 1.0)

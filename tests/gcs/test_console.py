@@ -329,7 +329,7 @@ def test_console_reconnects_when_the_router_comes_back(proc_cleanup):
             lambda r: [x.get("alive") for x in r if x["via"] == "liveliness"][-1] is True, records
         )
     proc.kill()
-    path = [r for r in records if r["key"].endswith("/path")][0]
+    path = next(r for r in records if r["key"].endswith("/path"))
     assert path["payload"]["points"] == [[0, 0], [9, 9]]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -86,7 +87,7 @@ def test_the_gcs_frames_carry_consecutive_sequence_numbers_when_its_slot_is_full
     ]
     assert len(sent) >= 6 and {f.msgid for f in sent} == {mav.MAVLINK_MSG_ID_HEARTBEAT}
     seqs = [f.seq for f in sent]
-    assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:])), seqs
+    assert all((b - a) % 256 == 1 for a, b in itertools.pairwise(seqs)), seqs
 
 
 def test_a_vessel_silent_for_long_gives_its_slot_back() -> None:

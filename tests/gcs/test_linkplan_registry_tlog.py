@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import pytest
@@ -35,7 +36,7 @@ def test_plan_fits_the_cycle_and_slots_do_not_overlap(n: int) -> None:
         ]
         + [(beacon_s + s.start_s, beacon_s + s.start_s + s.len_s) for s in plan.slots]
     )
-    for (a0, a1), (b0, b1) in zip(edges, edges[1:]):
+    for (_a0, a1), (b0, _b1) in itertools.pairwise(edges):
         assert a1 <= b0 + 5e-4  # slot times go on the wire in whole ms
     assert edges[-1][1] <= plan.cycle_s + 1e-9
     # A slot holds the vessel's telemetry frame (status and samples at the plan's steps) with room to spare.

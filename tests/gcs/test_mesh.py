@@ -75,7 +75,7 @@ def test_a_command_for_a_vessel_another_gcs_owns_is_refused_naming_it():
     role.check_command({"verb": "hold", "vessel": 2})
     role.check_command({"verb": "status"})
     role.check_command({"verb": "hold", "vessel": 2005})  # nobody owns network 2: the core decides
-    with pytest.raises(NotOwner, match="vessel 1001 .*GCS 'bravo' owns it"):
+    with pytest.raises(NotOwner, match=r"vessel 1001 .*GCS 'bravo' owns it"):
         role.check_command({"verb": "hold", "vessel": 1001})
     standby = MeshRole("bravo", frozenset({0}), standby_for="alpha")
     with pytest.raises(NotOwner, match="standby"):

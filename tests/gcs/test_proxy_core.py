@@ -364,7 +364,7 @@ def test_unanswered_commands_fail_with_the_reason_and_refused_verbs_are_denied()
 def test_a_lost_vessel_sends_nothing_until_it_is_found_and_drop_rates_are_the_radio_link_s() -> (
     None
 ):
-    fleet, core, enc = _setup()
+    fleet, core, _enc = _setup()
     first = _msgs(core.tick(0.0))
     assert "HEARTBEAT" in _types_of(first)
     sys_status = next(m for m in first if m.get_type() == "SYS_STATUS")

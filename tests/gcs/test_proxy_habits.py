@@ -210,7 +210,7 @@ def test_protocol_version_is_sent_on_either_request() -> None:
     ) == [(200, 200, 200)]
     for msgid in (mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, mav.MAVLINK_MSG_ID_HOME_POSITION):
         out = _msgs(core.receive(CLIENT, _cmd(enc, mav.MAV_CMD_REQUEST_MESSAGE, msgid), 1.0))
-        assert [m.get_type() for m in out][0] == "COMMAND_ACK" and out[1].get_msgId() == msgid
+        assert out[0].get_type() == "COMMAND_ACK" and out[1].get_msgId() == msgid
 
 
 def test_the_geofence_is_reported_present_healthy_and_disabled() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 import socket
 import time
@@ -74,7 +75,7 @@ async def _upload_to_a_boat_that_never_answers(timeout_s: float | None) -> list[
         item = MissionItem(0, 6, 16, 1, 1, 0.0, 2.0, 0.0, math.nan, 570525000, 99270000, 0.0, 0)
         with pytest.raises(MavsdkError, match="TIMEOUT"):
             await MissionRawAsync(system).upload_mission([item])
-        return [b - a for a, b in zip(counts, counts[1:])]
+        return [b - a for a, b in itertools.pairwise(counts)]
     finally:
         asyncio.get_running_loop().remove_reader(sock.fileno())
         beat.cancel()

@@ -229,7 +229,7 @@ def test_non_finite_points_are_refused(tmp_path: Path) -> None:
     pts = _path().points.copy()
     pts[5, 1] = np.nan
     _sql(db, f"UPDATE path SET points = x'{pts.astype('<f8').tobytes().hex()}'")
-    with pytest.raises(StoreError, match="table path, row 1 .*1 of 100 are not finite"):
+    with pytest.raises(StoreError, match=r"table path, row 1 .*1 of 100 are not finite"):
         Store(db)
 
 

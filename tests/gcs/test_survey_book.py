@@ -115,7 +115,7 @@ def test_record_round_trip_resumes_the_states_and_refuses_a_bad_record():
 def test_a_line_its_owner_is_still_on_stays_running_across_a_restart_and_the_survey_is_not_complete():
     book = _book()
     book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
-    for i, lid in enumerate(
+    for i, _lid in enumerate(
         book.lines.ids
     ):  # every line sailed whole but the first, sailed to 10 m short
         a, b = book.lines.xy_m[i]
@@ -175,7 +175,7 @@ def test_the_state_db_keeps_a_survey_and_refuses_a_bad_survey_row(tmp_path):
     con.close()
     from gcs.errors import StoreError
 
-    with pytest.raises(StoreError, match="table survey, row 1 .*survey 's1'"):
+    with pytest.raises(StoreError, match=r"table survey, row 1 .*survey 's1'"):
         Store(db)
 
 

@@ -81,47 +81,49 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
     )
 
     def gcs(name: str) -> subprocess.Popen:
-        return subprocess.Popen(
-            PY
-            + [
-                "gcs",
-                "--config",
-                str(cfg),
-                "--link",
-                f"udpin:127.0.0.1:{port}",
-                "--zenoh-listen",
-                f"tcp/127.0.0.1:{free_tcp_port()}",
-                "--state-db",
-                str(db),
-                "--time-scale",
-                str(SPEED),
-                "--lost-after",
-                str(LOST_AFTER_S),
-                "-v",
-            ],
-            stdout=open(tmp_path / f"{name}.log", "w"),
-            stderr=subprocess.STDOUT,
-        )
+        with open(tmp_path / f"{name}.log", "w") as log:  # the child's copy stays open
+            return subprocess.Popen(
+                PY
+                + [
+                    "gcs",
+                    "--config",
+                    str(cfg),
+                    "--link",
+                    f"udpin:127.0.0.1:{port}",
+                    "--zenoh-listen",
+                    f"tcp/127.0.0.1:{free_tcp_port()}",
+                    "--state-db",
+                    str(db),
+                    "--time-scale",
+                    str(SPEED),
+                    "--lost-after",
+                    str(LOST_AFTER_S),
+                    "-v",
+                ],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+            )
 
     first = gcs("run1")
-    sim = subprocess.Popen(
-        PY
-        + [
-            "sim",
-            "--boats",
-            "2",
-            "--gcs",
-            f"udpout:127.0.0.1:{port}",
-            "--speed",
-            str(SPEED),
-            "--gcs-timeout",
-            "30",
-            "--duration",
-            "3000",
-        ],
-        stdout=open(tmp_path / "sim.log", "w"),
-        stderr=subprocess.STDOUT,
-    )
+    with open(tmp_path / "sim.log", "w") as log:
+        sim = subprocess.Popen(
+            PY
+            + [
+                "sim",
+                "--boats",
+                "2",
+                "--gcs",
+                f"udpout:127.0.0.1:{port}",
+                "--speed",
+                str(SPEED),
+                "--gcs-timeout",
+                "30",
+                "--duration",
+                "3000",
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
     second = None
     try:
 

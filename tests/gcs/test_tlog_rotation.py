@@ -150,7 +150,7 @@ def test_tlog_table_in_the_config_and_the_flag_keeps_its_rotation(tmp_path: Path
     )
     assert cfg.tlog_config.rotate_bytes == 50_000_000
     assert config_from_dict({"tlog": "run.tlog"}).tlog_config == TlogConfig(path="run.tlog")
-    with pytest.raises(ConfigError, match="tlog.rotate_mb = -1"):
+    with pytest.raises(ConfigError, match=r"tlog\.rotate_mb = -1"):
         config_from_dict({"tlog": {"path": "run.tlog", "rotate_mb": -1}}, "t.toml")
     with pytest.raises(ConfigError, match="unknown key 'rotate'"):
         config_from_dict({"tlog": {"path": "run.tlog", "rotate": 1}}, "t.toml")

@@ -69,7 +69,7 @@ def test_a_tlog_rotated_mid_run_replays_to_the_live_fused_states(tmp_path: Path,
                     sock.sendto(encs[sysid].encode(batch), ("127.0.0.1", port))
                 want = 2 * PER_BATCH * (k + 1)
                 wait_until(
-                    lambda: sum(p["sysid"] != 9 for p in _states(states)) >= want,
+                    lambda want=want: sum(p["sysid"] != 9 for p in _states(states)) >= want,
                     f"{want} fused states",
                     [gcs],
                     timeout_s=60,

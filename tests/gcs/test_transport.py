@@ -63,7 +63,7 @@ def test_udpout_sends_to_its_peer_and_a_bad_address_is_a_transport_error() -> No
         assert got == [b"back"]
         link.close()
         peer.close()
-        with pytest.raises(TransportError, match="udpin:203.0.113.9"):
+        with pytest.raises(TransportError, match=r"udpin:203\.0\.113\.9"):
             await open_link("udpin:203.0.113.9:0", lambda d, a: None)  # not an address of this host
 
     asyncio.run(main())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import socket
 import time
 
@@ -41,7 +42,7 @@ def test_a_wake_up_ends_after_its_time_budget_and_the_rest_follows_in_order() ->
         loop.call_soon(tick)
         await asyncio.wait_for(stop, 5)
         assert got == list(range(60))  # nothing lost, in order
-        gaps = [b - a for a, b in zip(ticks, ticks[1:])]
+        gaps = [b - a for a, b in itertools.pairwise(ticks)]
         per_wake = round(link.BUDGET_S / COST_S)
         # Timers ran between wake-ups: never more than one budget's worth (and one more) between them.
         assert max(gaps) <= per_wake + 2, gaps

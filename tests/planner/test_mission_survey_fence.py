@@ -117,7 +117,7 @@ def test_geojson_linestring_mission_and_json_error_line(tmp_path):
     p = plan_mission(m)
     assert p.spacing_m == 0.5 and p.limits.speed_mps == 1.0
     g = _write(tmp_path, "bad.geojson", '{"type": "Feature",\n "geometry": }')
-    with pytest.raises(MissionFileError, match="bad.geojson: line 2"):
+    with pytest.raises(MissionFileError, match=r"bad\.geojson: line 2"):
         load_mission(g)
 
 

@@ -34,7 +34,8 @@ def test_survey_writes_each_boat_and_the_lines(tmp_path, capsys):
     )
     text = capsys.readouterr().out
     assert "boat 3:" in text and "boat 7:" in text and "makespan" in text
-    rows = list(csv.DictReader(open(out / "lines.csv", encoding="utf-8")))
+    with open(out / "lines.csv", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
     assert set(rows[0]) == {"line_id", "boat", "order", "length_m", "eta_s"}
     ids = [r["line_id"] for r in rows]
     assert len(ids) == len(set(ids)) > 5  # every line once

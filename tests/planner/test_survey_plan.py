@@ -258,7 +258,7 @@ def test_run_lines_import_round_trip(tmp_path):
     bad.write_text(
         "line_id,start_lat,start_lon,end_lat,end_lon\nA,57,9.9,57.001,9.9\nA,57,9.9,57.002,9.9\n"
     )
-    with pytest.raises(MissionFileError, match="row 3.*given twice"):
+    with pytest.raises(MissionFileError, match=r"row 3.*given twice"):
         import_run_lines(bad, origin, 30.0)
 
 

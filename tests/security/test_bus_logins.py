@@ -172,7 +172,7 @@ def test_only_endpoints_others_can_reach_are_gated(tmp_path: Path) -> None:
         "tls/[::]:7450",
         "udp/0.0.0.0:7451",
     )
-    tls = dict(tls_cert=str(users), tls_key=str(users))  # any file will do: nothing opens
+    tls = {"tls_cert": str(users), "tls_key": str(users)}  # any file will do: nothing opens
     assert BusConfig(listen=listen, users_file=str(users), **tls).gated() == (
         "tcp/0.0.0.0:7449",
         "tls/[::]:7450",

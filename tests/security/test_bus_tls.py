@@ -115,12 +115,12 @@ def router(
     tls = (
         {}
         if protocol != "tls"
-        else dict(
-            tls_ca=str(pki / "ca.pem"),
-            tls_cert=str(pki / "router.pem"),
-            tls_key=str(pki / "router.key"),
-            tls_mtls=mtls,
-        )
+        else {
+            "tls_ca": str(pki / "ca.pem"),
+            "tls_cert": str(pki / "router.pem"),
+            "tls_key": str(pki / "router.key"),
+            "tls_mtls": mtls,
+        }
     )
     cfg = BusConfig(
         fleet=FLEET,
@@ -241,12 +241,12 @@ def test_a_console_without_the_ca_or_trusting_another_is_refused(pki: Path) -> N
 def test_mutual_tls_refuses_a_console_without_a_certificate_of_the_ca(pki: Path) -> None:
     with router(pki, mtls=True) as endpoint:
         ca = str(pki / "ca.pem")
-        mine = dict(
-            tls_ca=ca,
-            tls_cert=str(pki / "console.pem"),
-            tls_key=str(pki / "console.key"),
-            tls_mtls=True,
-        )
+        mine = {
+            "tls_ca": ca,
+            "tls_cert": str(pki / "console.pem"),
+            "tls_key": str(pki / "console.key"),
+            "tls_mtls": True,
+        }
         reply = send_command(_console(endpoint, **mine), FLEET, {"verb": "status"}, 3.0)
         assert reply["ok"]
         strange = dict(mine, tls_cert=str(pki / "stranger.pem"), tls_key=str(pki / "stranger.key"))

@@ -79,7 +79,8 @@ def test_the_bundled_name_and_a_geofence_out_of_the_folders(tmp_path) -> None:
     (tmp_path / "m").mkdir()
     (tmp_path / "m" / "m.toml").write_text(text)
     with pytest.raises(
-        FileRefusedError, match="geofence '../limfjord_water.geojson': not a file in the allowed"
+        FileRefusedError,
+        match=r"geofence '\.\./limfjord_water\.geojson': not a file in the allowed",
     ):
         load_mission("m.toml", FileAccess((str(tmp_path / "m"),)))
 
@@ -146,7 +147,7 @@ def test_the_paths_table_resolves_its_folders_and_refuses_a_missing_one(tmp_path
     assert (
         config_from_dict({}, "gcs.toml").paths.missions is None
     )  # default: the GCS's own files' folders
-    with pytest.raises(ConfigError, match="paths.missions: .* is not a directory"):
+    with pytest.raises(ConfigError, match=r"paths\.missions: .* is not a directory"):
         config_from_dict({"paths": {"missions": ["nowhere"]}}, "gcs.toml", base=tmp_path)
     with pytest.raises(ConfigError, match="max_file_bytes"):
         config_from_dict({"paths": {"max_file_bytes": 10}}, "gcs.toml")

@@ -80,7 +80,9 @@ def test_wrong_key_floods_cost_a_few_checks_a_datagram_and_every_genuine_sample_
                         genuine + floods[0] if s == 1 else genuine, service.local_address()
                     )
                 sent += FLOODS_PER_ROUND + len(BOATS)
-                await _until(lambda: service.stats.datagrams >= sent, f"{sent} datagrams read")
+                await _until(
+                    lambda sent=sent: service.stats.datagrams >= sent, f"{sent} datagrams read"
+                )
             await _until(
                 lambda: core.stats["samples"] == 5 * len(BOATS) * ROUNDS,
                 "every genuine sample fused",

@@ -220,7 +220,7 @@ def test_a_gcs_process_with_its_tlog_on_a_full_device_fuses_and_counts(tmp_path:
         while published(1) < sent and time.monotonic() < end:
             time.sleep(0.1)
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
+        _out, err = proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()

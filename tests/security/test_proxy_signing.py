@@ -354,7 +354,9 @@ def test_the_operators_key_file_is_found_beside_the_config_file(tmp_path: Path) 
     (tmp_path / "gcs.toml").write_text(
         '[mavlink_out]\nurl = "udpin:127.0.0.1:0"\nsigning_key = "nobody.key"\n'
     )
-    with pytest.raises(ConfigError, match="mavlink_out.signing_key = 'nobody.key': no such file"):
+    with pytest.raises(
+        ConfigError, match=r"mavlink_out\.signing_key = 'nobody\.key': no such file"
+    ):
         load_config(tmp_path / "gcs.toml")
 
 

@@ -10,6 +10,7 @@ claiming the end of the path, forged HOLD/disarmed HEARTBEATs, and samples from 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import socket
 import subprocess
@@ -161,7 +162,7 @@ def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_
     assert max(abs(s["x_m"]) for s in got) < 500
     # Mission progress only ever advanced by what the boat sailed (no jump to the forged index 39).
     idx = [s["mission"]["current_index"] for s in got if "mission" in s]
-    assert idx == sorted(idx) and max(b - a for a, b in zip(idx, idx[1:])) <= 10
+    assert idx == sorted(idx) and max(b - a for a, b in itertools.pairwise(idx)) <= 10
     # From the genuine start on, no forged HOLD or disarm ever showed.
     started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
     assert all(
@@ -192,7 +193,7 @@ def test_with_per_boat_keys_the_fleet_key_forges_nothing_of_vessel_1(tmp_path: P
     assert sent > 150 and heard == 0
     assert {s["vessel"] for s in got} == {1} and max(abs(s["x_m"]) for s in got) < 500
     idx = [s["mission"]["current_index"] for s in got if "mission" in s]
-    assert idx == sorted(idx) and max(b - a for a, b in zip(idx, idx[1:])) <= 10
+    assert idx == sorted(idx) and max(b - a for a, b in itertools.pairwise(idx)) <= 10
     started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
     assert all(
         s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"]

@@ -72,7 +72,7 @@ def test_window_append_replace_and_progress():
 
 def test_geometry_of_a_circle_has_its_curvature():
     path = filleted_path(np.array([[0, 0], [100, 0], [100, 100]]), radius_m=10.0)
-    s, head, kappa = path_geometry(path.x_m, path.y_m)
+    s, _head, kappa = path_geometry(path.x_m, path.y_m)
     on_arc = path.curvature_1pm > 0
     assert np.median(kappa[on_arc]) == pytest.approx(0.1, rel=0.02)
     assert s[-1] == pytest.approx(200 - 20 + 10 * np.pi / 2, rel=1e-3)

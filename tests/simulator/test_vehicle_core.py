@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -280,7 +281,7 @@ def test_link_plan_frames_only_inside_the_slot_with_airtime():
         per_cycle[k] = per_cycle.get(k, 0.0) + _air(f)
     assert max(per_cycle.values()) <= 0.15 + 1e-6
     # Consecutive frames never overlap on the air.
-    for (t0, f0), (t1, _) in zip(frames, frames[1:]):
+    for (t0, f0), (t1, _) in itertools.pairwise(frames):
         assert t1 >= t0 + _air(f0) - 1e-6
     acks = [UplinkAck.from_mavlink(m) for _, m in _of(frames, "OCEANO_ACK")]
     assert (acks[0].msgid, acks[0].ref, acks[0].result) == (54006, 42, Result.ACCEPTED)
@@ -364,7 +365,7 @@ def test_coarse_polling_with_a_horizon_still_keeps_to_the_slot():
 def test_free_running_boat_paces_frames_by_airtime():
     b = Bench()
     frames = b.run(5.0, dt_s=0.001)
-    for (t0, f0), (t1, _) in zip(frames, frames[1:]):
+    for (t0, f0), (t1, _) in itertools.pairwise(frames):
         assert t1 - t0 >= max(_air(f0), 0.002) - 1e-6
     batches = _telemetry(frames)
     assert len(batches) == 5 and all(len(bt.samples) == 5 for bt in batches)

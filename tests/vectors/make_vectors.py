@@ -150,8 +150,7 @@ def messages():
     yield "path_ack", PathAck(7, 32, 48, 40, Result.ACCEPTED, WINDOW_LAST)
     yield "guidance", Guidance(2, GuidanceMode.DIRECT, 1.5, -2.0, 3.0)
     yield "link_plan", LinkPlan(2, 11, 5.0, 5, 1.0, 0.3, 0.1, 0.0, step_mult=STEPS)
-    for name, t in telemetry_cases():
-        yield name, t
+    yield from telemetry_cases()
     yield "ack", UplinkAck(54006, 11, Result.ACCEPTED)
     yield (
         "link_plan_for_many",

@@ -404,11 +404,13 @@ def test_anonymous_sockets_are_capped_per_address_and_one_login_per_session(monk
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                 await http.ws_connect(url + "/ws")
             assert info.value.status == 429
-            async with aiohttp.ClientSession(
-                connector=aiohttp.TCPConnector(local_addr=("127.0.0.2", 0))
-            ) as http2:
-                async with http2.ws_connect(url + "/ws") as ws:
-                    assert (await _hello(ws))["role"] == "reader"
+            async with (
+                aiohttp.ClientSession(
+                    connector=aiohttp.TCPConnector(local_addr=("127.0.0.2", 0))
+                ) as http2,
+                http2.ws_connect(url + "/ws") as ws,
+            ):
+                assert (await _hello(ws))["role"] == "reader"
             open_ += [await http.ws_connect(url + "/ws", headers=AUTH) for _ in range(2)]
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                 await http.ws_connect(url + "/ws", headers=AUTH)

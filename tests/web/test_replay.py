@@ -70,7 +70,7 @@ def test_a_tlog_that_is_not_one_is_a_replay_error(tmp_path: Path) -> None:
 
     bad = tmp_path / "bad.tlog"
     bad.write_bytes(b"\x00" * 8 + b"not a mavlink frame at all")
-    with pytest.raises(ReplayFileError, match="bad.tlog"):
+    with pytest.raises(ReplayFileError, match=r"bad\.tlog"):
         read_tlog_states(bad, "replayed")
     with pytest.raises(
         ReplayFileError, match=r"none\.tlog: no such tlog, index \(none\.tlog\.index\) or rotated"
