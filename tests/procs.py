@@ -157,7 +157,8 @@ def read_states(path: Path) -> list[dict]:
 
 
 def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
-    """``pred()``'s first true value, polled every 0.1 s; fails if one of ``procs`` exits or time runs out."""
+    """``pred()``'s first true value, polled every 0.1 s; fails if one of ``procs`` exits or time
+    runs out."""
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         for p in procs:
@@ -199,7 +200,8 @@ async def wait_until_async(pred, what: str, timeout_s: float = 30.0):
 
 
 def sim_process(*args: str) -> contextlib.AbstractContextManager[subprocess.Popen]:
-    """``python -m gcs.cli sim ARGS`` with its output on pipes; stopped on exit, whatever happened."""
+    """``python -m gcs.cli sim ARGS`` with its output on pipes; stopped on exit, whatever
+    happened."""
     return oceano_process("sim", *args)
 
 

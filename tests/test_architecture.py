@@ -502,7 +502,8 @@ def _fact_sites(path: Path) -> list[str]:
                 and toks[i - 2].string == "pi"
             ):
                 out.append(
-                    f"{t.start[0]}: compass <-> ENU by hand (dialect.units.compass_rad / enu_from_compass)"
+                    f"{t.start[0]}: compass <-> ENU by hand "
+                    "(dialect.units.compass_rad / enu_from_compass)"
                 )
         elif t.type == tokenize.NAME and t.string == "STRIDE":
             in_divmod = before == "," and any(
@@ -530,7 +531,8 @@ def test_the_fact_check_sees_each_fact(tmp_path: Path) -> None:
     src.write_text(
         '"""1e-7 degrees, 9.81, STRIDE * 2"""\n'
         "a = lat * 1e7\nb = x * 1e-7\ng = 9.80665\nh = (math.pi / 2 - yaw) % tau\n"
-        "n = vid // STRIDE\nm, s = divmod(vid, STRIDE)\nr = 9600\nok = STRIDE\ntol = dict(atol=1e-7)\n"
+        "n = vid // STRIDE\nm, s = divmod(vid, STRIDE)\nr = 9600\n"
+        "ok = STRIDE\ntol = dict(atol=1e-7)\n"
     )
     assert [s.split(":")[0] for s in _fact_sites(src)] == ["2", "3", "4", "5", "6", "7", "8"]
 

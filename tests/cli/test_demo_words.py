@@ -1,4 +1,5 @@
-"""What a user reads: the demo's progress and its end, Ctrl-C on the demo, the files ``sim --plot`` names."""
+"""What a user reads: the demo's progress and its end, Ctrl-C on the demo, the files ``sim --plot``
+names."""
 
 from __future__ import annotations
 

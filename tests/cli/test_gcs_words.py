@@ -30,7 +30,8 @@ STAMP = re.compile(r"^\d\d:\d\d:\d\d ")
 
 
 class Gcs:
-    """``oceano gcs`` on free ports, its stderr lines read on a thread so a test waits with a deadline."""
+    """``oceano gcs`` on free ports, its stderr lines read on a thread so a test waits with a
+    deadline."""
 
     def __init__(self, *flags: str) -> None:
         self.port, zport = free_udp_port(), free_tcp_port()
@@ -143,9 +144,7 @@ def boat(port: int) -> Iterator[None]:
         sock.close()
 
 
-def test_gcs_says_it_is_up_a_vessel_found_and_lost_and_the_fleet_summary_and_status_is_a_table() -> (
-    None
-):
+def test_gcs_says_it_is_up_a_vessel_found_and_lost_and_the_fleet_summary_and_status_is_a_table():
     with gcs_process() as gcs:
         up = gcs.wait_for(r"GCS up")
         assert (

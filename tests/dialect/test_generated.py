@@ -15,7 +15,8 @@ from dialect.messages import OCEANO_MESSAGE_IDS
 def test_regenerating_gives_identical_bytes(tmp_path: Path) -> None:
     out = generate.generate_python(tmp_path / "oceano.py")
     assert out.read_bytes() == generate.PYTHON_OUT.read_bytes(), (
-        "dialect/_generated/oceano.py differs from mavgen's output: run `python -m dialect.generate`"
+        "dialect/_generated/oceano.py differs from mavgen's output: "
+        "run `python -m dialect.generate`"
     )
 
 

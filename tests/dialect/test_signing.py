@@ -337,9 +337,7 @@ def _judge(v: SignatureVerifier, raw: bytes) -> Verdict:
     return v.check(raw, raw[5], raw[6], int.from_bytes(raw[7:10], "little"), True)
 
 
-def test_a_key_holder_dating_a_frame_every_9_5_s_by_9_9_s_ahead_costs_the_genuine_sender_nothing() -> (
-    None
-):
+def test_a_key_holder_dating_a_frame_every_9_5_s_by_9_9_s_ahead_costs_the_genuine_sender_nothing():
     """The issue's lock-out: with max_lead_s = 10, today's verifier let one frame dated +9.9 s
     refuse the genuine sender for 9.9 s of every 9.5 s. Now the stream moves only to the clock."""
     now = [1_800_000_000.0]

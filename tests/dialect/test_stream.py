@@ -297,9 +297,7 @@ def test_a_datagram_of_wrong_key_frames_costs_a_few_checks_and_keeps_the_genuine
     assert _good(p.feed(genuine[2])) == [genuine[2]]  # the next datagram is judged afresh
 
 
-def test_a_source_that_keeps_sending_refused_frames_gets_one_check_a_datagram_and_its_good_frames_pass() -> (
-    None
-):
+def test_a_source_repeating_refused_frames_gets_one_check_a_datagram_and_its_good_frames_pass():
     v = SignatureVerifier(FLEET_KEY)
     p = FrameParser(datagram=True, verifier=v, refused_per_s=10.0, refused_burst=30.0)
     radio, other = ("127.0.0.1", 14550), ("127.0.0.1", 14551)

@@ -1,4 +1,5 @@
-"""OCEANO_TELEMETRY: the samples come back within half a step, the status exactly; bad input is refused."""
+"""OCEANO_TELEMETRY: the samples come back within half a step, the status exactly; bad input is
+refused."""
 
 from __future__ import annotations
 

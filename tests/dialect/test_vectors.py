@@ -70,7 +70,8 @@ def _c_program() -> str:
         "#include <stdio.h>",
         '#include "oceano/mavlink.h"',
         '#include "oceano_codec.h"',
-        'static void hex(const uint8_t *b, unsigned n) { for (unsigned i = 0; i < n; i++) printf("%02x", b[i]);'
+        "static void hex(const uint8_t *b, unsigned n) {"
+        ' for (unsigned i = 0; i < n; i++) printf("%02x", b[i]);'
         ' printf("\\n"); }',
         "int main(void) {",
         "  mavlink_message_t msg; uint8_t buf[300]; uint16_t n;",
@@ -83,7 +84,8 @@ def _c_program() -> str:
             value = vec["fields"][name]
             if isinstance(value, list):
                 lines.append(
-                    f"  static const {ctype} a{k}_{name}[{len(value)}] = {{{', '.join(map(str, value))}}};"
+                    f"  static const {ctype} a{k}_{name}[{len(value)}] = "
+                    f"{{{', '.join(map(str, value))}}};"
                 )
                 args.append(f"a{k}_{name}")
             else:
@@ -100,7 +102,8 @@ def _c_program() -> str:
         vals = ", ".join("0.0" if v is None else repr(float(v)) for v in vec["values"])
         lines.append(
             f"  {{ const double v[8] = {{{vals}}}; uint8_t s[16]; int bad = -1;"
-            f' if (oceano_pack_state(v, {vec["valid"]}, s, &bad) != OCEANO_OK) {{ printf("range %d\\n", bad);'
+            f" if (oceano_pack_state(v, {vec['valid']}, s, &bad) != OCEANO_OK)"
+            f' {{ printf("range %d\\n", bad);'
             f" }} else hex(s, 16); }}"
         )
     for k, vec in enumerate(VECTORS["telemetry"]):
@@ -110,7 +113,8 @@ def _c_program() -> str:
 
 
 def _c_telemetry(k: int, vec: dict) -> list[str]:
-    """C lines that pack one OCEANO_TELEMETRY vector with oceano_pack_telemetry and print its data."""
+    """C lines that pack one OCEANO_TELEMETRY vector with oceano_pack_telemetry and print its
+    data."""
     n = len(vec["times"])
     path = vec["path"] or [0, 0, 0, 0]
     rows = ", ".join(
@@ -125,7 +129,8 @@ def _c_telemetry(k: int, vec: dict) -> list[str]:
         f"    oceano_status_t st = {{{vec['mode']}, {int(vec['armed'])}, {int(vec['failsafe'])}, "
         f"{int(vec['path'] is not None)}, {int(path[3])}, {path[0]}, {path[1]}, {path[2]}}};",
         "    uint8_t d[OCEANO_TELEMETRY_BYTES]; int bad = -1;",
-        f"    int len = oceano_pack_telemetry(&st, {n}, t, v, valid, steps, {int(vec['coarse'])}, d, &bad);",
+        f"    int len = oceano_pack_telemetry(&st, {n}, t, v, valid, steps, "
+        f"{int(vec['coarse'])}, d, &bad);",
         f'    if (len < 0) printf("error%d_{k}\\n", len); else hex(d, OCEANO_TELEMETRY_BYTES); }}',
     ]
 

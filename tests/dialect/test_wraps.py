@@ -1,4 +1,5 @@
-"""Counters that wrap (issue 30), each at its exact edge: serial arithmetic, the boot clock, the codecs.
+"""Counters that wrap (issue 30), each at its exact edge: serial arithmetic, the boot clock, the
+codecs.
 
 ``time_boot_ms`` is a uint32 of milliseconds: 2**32 - 1 -> 0 after 49.7 days is a step of 1 ms,
 not a reboot; a clock that really goes back is still a reboot. Batches and telemetry frames carry
@@ -123,7 +124,8 @@ def test_a_batch_whose_clock_goes_back_is_still_refused() -> None:
 
 
 def test_a_telemetry_frame_stepping_half_the_clock_or_more_is_refused(monkeypatch) -> None:
-    # A packer that does not step modulo 2**32 (main's did not) makes a step of 2**31 ms: that reads as back.
+    # A packer that does not step modulo 2**32 (main's did not) makes a step of 2**31 ms:
+    # that reads as back.
     steps = tc.steps_for_sigma((0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005))
     samples = realistic_samples(2)
     far = (

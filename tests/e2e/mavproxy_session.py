@@ -60,7 +60,8 @@ class MavproxySession:
         self.proc.stdin.flush()
 
     def expect(self, pattern: str, timeout_s: float = 20.0) -> re.Match:
-        """The first line after the last match that matches ``pattern``; AssertionError after ``timeout_s``."""
+        """The first line after the last match that matches ``pattern``; AssertionError after
+        ``timeout_s``."""
         rx = re.compile(pattern)
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:

@@ -71,7 +71,8 @@ class Link:
             peer.sock.sendto(f, self.boat)
 
     def collect(self, wall_s: float, until=None) -> list[Frame]:
-        """Frames from the boat (to either socket) for up to ``wall_s``, or until ``until(frame)``."""
+        """Frames from the boat (to either socket) for up to ``wall_s``, or until
+        ``until(frame)``."""
         got: list[Frame] = []
         end = time.monotonic() + wall_s
         while time.monotonic() < end:
@@ -149,13 +150,15 @@ def test_attacker_process_cannot_command_a_signed_sitl_boat(tmp_path) -> None:
 
 
 def _attack(proc, port: int, key: bytes, sent: dict[str, int]) -> tuple[str, str]:
-    """The attack and the genuine GCS's commands on the boat at ``port``; the sim's output after it stops."""
+    """The attack and the genuine GCS's commands on the boat at ``port``; the sim's output after it
+    stops."""
     link = Link(port)
     gcs = Encoder(255, mav.MAV_COMP_ID_MISSIONPLANNER, signing_key=key)
     hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
     try:
         # Reach the boat: it answers whoever spoke last, once it has been spoken to (its streams at
-        # once; its HEARTBEAT 5 simulated s after the first beacon of a GCS that offers no join window).
+        # once; its HEARTBEAT 5 simulated s after the first beacon of a GCS that offers no join
+        # window).
         def answered() -> bool:
             link.send(link.gcs, [gcs.encode(hb)])
             return link.heard(0.1, lambda f: f.msgid == mav.MAVLINK_MSG_ID_HEARTBEAT)

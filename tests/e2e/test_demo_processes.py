@@ -90,7 +90,8 @@ def test_mavlink_out_shows_one_system_per_boat_at_the_fused_position(demo) -> No
             states[p["sysid"]] = p
     for s in (1, 2, 3):
         gpi = [m for m in seen[s] if m.get_type() == "GLOBAL_POSITION_INT"][-1]
-        # MAVLink out runs at 2 Hz of GCS time: the last one is within a few metres of the last state.
+        # MAVLink out runs at 2 Hz of GCS time: the last one is within a few metres of the last
+        # state.
         d_lat_m = (gpi.lat * 1e-7 - states[s]["lat_deg"]) * 111_320
         d_lon_m = (gpi.lon * 1e-7 - states[s]["lon_deg"]) * 111_320 * math.cos(math.radians(57.05))
         assert math.hypot(d_lat_m, d_lon_m) < 10.0
@@ -105,7 +106,8 @@ def test_replaying_the_tlog_reproduces_the_fused_states(demo) -> None:
     )
     assert len(replayed) == len(live)
     # Vessel by vessel: the live GCS interleaves vessels as its tasks ran (on a loaded machine two
-    # states of different vessels once came in the other order), the replay as the tlog's records go.
+    # states of different vessels once came in the other order), the replay as the tlog's
+    # records go.
     for sysid in {p["sysid"] for p in live}:
         mine = [p for p in live if p["sysid"] == sysid]
         again = [p for p in replayed if p["sysid"] == sysid]

@@ -156,7 +156,8 @@ def test_mode_hold_is_acked_after_the_boat_confirmed_it(session) -> None:
     after = session["text"].splitlines()[session["before_hold"] :]
     acks = [line for line in after if "DO_SET_MODE" in line]
     assert acks and "ACCEPTED" in acks[0]  # the first answer MAVProxy had was the boat's
-    # The boat's own COMMAND_ACK (DO_SET_MODE, ACCEPTED) came back over the radio: it is in the tlog.
+    # The boat's own COMMAND_ACK (DO_SET_MODE, ACCEPTED) came back over the radio: it is in the
+    # tlog.
     parser = FrameParser(datagram=True)
     frames = [
         e for _, raw in read_tlog(session["tlog"]) for e in parser.feed(raw) if isinstance(e, Frame)

@@ -1,4 +1,5 @@
-"""MAVSDK's commands through the GCS proxy succeed at wall-clock speed over a lossy radio; a killed fleet looks lost.
+"""MAVSDK's commands through the GCS proxy succeed at wall-clock speed over a lossy radio; a killed
+fleet looks lost.
 
 Two SITL boats behind ``oceano link --loss 0.05``, every clock at wall speed (a radio round trip
 takes 2-3 s here, beyond MAVSDK's 2 s for a command without an answer): three rounds, on both
@@ -61,7 +62,8 @@ def _items(sysid: int):
 
 
 async def _rounds(system, sysid: int) -> list[tuple[int, str, float]]:
-    """Every call of the rounds on ``system``, with its wall duration (s); raises on the first failure."""
+    """Every call of the rounds on ``system``, with its wall duration (s); raises on the first
+    failure."""
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 

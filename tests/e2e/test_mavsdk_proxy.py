@@ -1,4 +1,5 @@
-"""MAVSDK (the embedded library of the ``mavsdk`` 4.x package) operates a SITL boat through the GCS proxy.
+"""MAVSDK (the embedded library of the ``mavsdk`` 4.x package) operates a SITL boat through the GCS
+proxy.
 
 Two boats behind the emulated radio, the GCS's proxy on ``udpin``, MAVSDK connects with
 ``udpout://`` and picks system 2: its battery, GPS info and home position; a raw mission

@@ -1,4 +1,5 @@
-"""kill -9 of the GCS mid-mission, then a restart: the mission resumes, nothing acknowledged is resent."""
+"""kill -9 of the GCS mid-mission, then a restart: the mission resumes, nothing acknowledged is
+resent."""
 
 from __future__ import annotations
 
@@ -81,10 +82,10 @@ def test_kill_9_then_restart_resumes_the_mission(tmp_path: Path) -> None:
         first.wait()
         killed_at = time.time()
         n_run1 = len(read_states(tmp_path / "run1.jsonl"))
-        # Every frame received up to the kill is in the tlog: replaying it gives at least the
-        # states the killed process had published, and its last record is of the moments before
-        # the kill (the boat sends several frames a wall second at 10x: a tlog that buffered its
-        # writes would lose its last seconds to kill -9). The 2 s allow for a loaded machine's stalls.
+        # Every frame received up to the kill is in the tlog: replaying it gives at least the states
+        # the killed process had published, and its last record is of the moments before the kill
+        # (the boat sends several frames a wall second at 10x: a tlog that buffered its writes would
+        # lose its last seconds to kill -9). The 2 s allow for a loaded machine's stalls.
         from gcs.records.replay import replay_states
 
         assert len(list(replay_states(tlog))) >= n_run1

@@ -1,4 +1,5 @@
-"""kill -9 of the GCS mid-mission with three boats behind a lossy radio, then a restart: a quiet one.
+"""kill -9 of the GCS mid-mission with three boats behind a lossy radio, then a restart: a quiet
+one.
 
 Real processes on loopback: ``oceano sim`` (3 boats) -> ``oceano link --loss 0.05`` -> ``oceano gcs
 --state-db``. The restarted GCS must run the plan the boats keep (same plan id, their slots, their
@@ -169,7 +170,8 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     link_stats = json.loads((tmp_path / "link.json").read_text())
     print(
         f"restart: loss per boat over {CHECKED_CYCLES} cycles {loss}, cycles heard "
-        f"{ {s: len(heard[s]) for s in BOATS} }, link collisions (whole run) {link_stats.get('collisions')}"
+        f"{ {s: len(heard[s]) for s in BOATS} }, link collisions "
+        f"(whole run) {link_stats.get('collisions')}"
     )
     log2 = (tmp_path / "gcs2.log").read_text()
     lost, lost1 = (

@@ -291,7 +291,10 @@ _CACHE_PROBE = textwrap.dedent("""
     f.add(np.zeros(9), np.eye(9), 0.0)
     f.step(np.array([0]), np.array([0.2]), np.zeros((1, 8)), np.ones((1, 8), bool))
     stats = _kernel.fleet_step.stats
-    print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()), len(caught), f.state(0)[2])
+    print(
+        sum(stats.cache_hits.values()), sum(stats.cache_misses.values()), len(caught),
+        f.state(0)[2],
+    )
 """)
 
 

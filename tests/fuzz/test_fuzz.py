@@ -1,4 +1,5 @@
-"""100 000 fuzz cases through the frame parser and the GCS ingest: nothing escapes, nothing is lost."""
+"""100 000 fuzz cases through the frame parser and the GCS ingest: nothing escapes, nothing is
+lost."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The GCS processes' tokens on real Zenoh sessions (loopback): claims, refusals, a token gone with its session."""
+"""The GCS processes' tokens on real Zenoh sessions (loopback): claims, refusals, a token gone with
+its session."""
 
 from __future__ import annotations
 

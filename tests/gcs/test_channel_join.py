@@ -197,9 +197,7 @@ def test_a_lost_vessel_still_gets_its_moved_slot_so_a_fleet_does_not_cascade_int
     assert radio.stats.collisions - collisions < 60, radio.stats.collisions - collisions
 
 
-def test_a_vessel_whose_slot_was_released_drops_it_and_joins_again_without_sending_into_another() -> (
-    None
-):
+def test_a_vessel_whose_slot_was_released_drops_it_and_joins_again_without_sending_into_another():
     """Boat 2 hears the GCS but is not heard for longer than ``release_slot_after_s``: its slot is
     released and boat 3 moves into it. Named in the join windows, boat 2 drops its old slot and
     asks again, instead of sending into boat 3's when it is heard again (every cycle, both lost)."""

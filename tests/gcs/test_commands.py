@@ -114,7 +114,8 @@ def test_assign_outside_the_geofence_is_refused() -> None:
 
 
 def test_a_bundled_mission_name_is_assigned_as_its_file_is(tmp_path) -> None:
-    """Issue 28: ``assign mission=limfjord`` read a file called ``limfjord``; ``plan limfjord`` works."""
+    """Issue 28: ``assign mission=limfjord`` read a file called ``limfjord``; ``plan limfjord``
+    works."""
     from planner import bundled_mission_path
 
     core = _core()

@@ -171,9 +171,8 @@ def test_an_empty_fleet_says_which_fleets_are_on_the_bus():
     view = FleetView("default")
     assert view.hint() is None  # not asked yet
     hint = view.saw_fleets(keys)
-    assert (
-        hint
-        == "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (2 vessels)"
+    assert hint == (
+        "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (2 vessels)"
     )
     assert view.render(0.0).splitlines()[-1] == hint
     assert (

@@ -302,9 +302,7 @@ def test_link_plans_due_together_go_as_one_frame_and_each_vessel_acknowledges_it
     assert core.stats["plans_for_many"] == 2
 
 
-def test_a_plan_that_changes_the_cycle_at_a_cycle_start_times_the_next_beacon_by_its_own_cycle() -> (
-    None
-):
+def test_a_plan_that_changes_the_cycle_at_a_cycle_start_times_the_next_beacon_by_its_own_cycle():
     core = GcsCore(CoreConfig(cycle_s=1.0))
 
     def heard(sysid: int, t: float) -> None:

@@ -1,4 +1,5 @@
-"""The day-long demo's operator (gcs.demo.reassign): which finished boats are sent their mission again, and when."""
+"""The day-long demo's operator (gcs.demo.reassign): which finished boats are sent their mission
+again, and when."""
 
 from gcs.demo.reassign import Reassigner
 

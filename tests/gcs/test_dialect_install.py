@@ -1,4 +1,5 @@
-"""``oceano dialect install``: pymavlink's own ``mavlogdump.py --dialect oceano`` decodes every frame.
+"""``oceano dialect install``: pymavlink's own ``mavlogdump.py --dialect oceano`` decodes every
+frame.
 
 The shared environment is never touched: each test installs into an overlay of the installed
 pymavlink (a temporary package of links to its files, with real ``dialects/v10`` and ``v20``
@@ -31,8 +32,8 @@ OCEANO_IDS = sorted(i for i in mav.mavlink_map if 54000 <= i < 54100)
 
 
 def _overlay(root: Path) -> Path:
-    """A pymavlink package under ``root`` (returned: its ``dialects``): its own folders, links to the
-    installed one's files (so whatever Python or a test writes stays in ``root``)."""
+    """A pymavlink package under ``root`` (returned: its ``dialects``): its own folders, links to
+    the installed one's files (so whatever Python or a test writes stays in ``root``)."""
     real = Path(next(iter(importlib.util.find_spec("pymavlink").submodule_search_locations)))
 
     def mirror(src: Path, dst: Path) -> None:
@@ -61,7 +62,8 @@ def _tree(folder: Path) -> dict[str, str]:
 
 
 def _message(msgid: int):
-    """A message of ``msgid`` with every field set (arrays filled), as the boats and the GCS send."""
+    """A message of ``msgid`` with every field set (arrays filled), as the boats and the GCS
+    send."""
     cls = mav.mavlink_map[msgid]
     args = [
         [k % 7 for k in range(n)] if n else (b"x" if t == "char" else 3)
@@ -71,7 +73,8 @@ def _message(msgid: int):
 
 
 def _tlog(path: Path) -> int:
-    """One of every oceano message, a real sample batch, and the GCS's standard frames; the record count."""
+    """One of every oceano message, a real sample batch, and the GCS's standard frames; the record
+    count."""
     boat, gcs = Encoder(3, 1), Encoder(dm.GCS_SYSTEM_ID, dm.GCS_COMPONENT_ID)
     with TlogWriter(path) as w:
         t = 1_800_000_000.0
@@ -132,7 +135,7 @@ def _oceano(*args: str) -> subprocess.CompletedProcess:
     )
 
 
-def test_after_install_stock_mavlogdump_decodes_every_frame_and_uninstall_leaves_pymavlink_as_it_was(
+def test_after_install_stock_mavlogdump_decodes_every_frame_and_uninstall_restores_pymavlink(
     tmp_path: Path,
 ) -> None:
     dialects = _overlay(tmp_path / "site")

@@ -1,4 +1,5 @@
-"""Disk that is planned: the state DB's WAL stays bounded, a repeated condition is one log line a minute."""
+"""Disk that is planned: the state DB's WAL stays bounded, a repeated condition is one log line a
+minute."""
 
 from __future__ import annotations
 

@@ -39,7 +39,8 @@ def test_plan_fits_the_cycle_and_slots_do_not_overlap(n: int) -> None:
     for (_a0, a1), (b0, _b1) in itertools.pairwise(edges):
         assert a1 <= b0 + 5e-4  # slot times go on the wire in whole ms
     assert edges[-1][1] <= plan.cycle_s + 1e-9
-    # A slot holds the vessel's telemetry frame (status and samples at the plan's steps) with room to spare.
+    # A slot holds the vessel's telemetry frame (status and samples at the plan's steps) with room
+    # to spare.
     per_frame_s = telemetry_frame_bytes(plan.batch_len, plan.step_mult) * 10 / 9600
     assert all(s.len_s >= per_frame_s for s in plan.slots)
 

@@ -1,4 +1,5 @@
-"""A tlog of ours read by pymavlink's own mavlogdump (``oceano logdump``), and both directions in it."""
+"""A tlog of ours read by pymavlink's own mavlogdump (``oceano logdump``), and both directions in
+it."""
 
 from __future__ import annotations
 

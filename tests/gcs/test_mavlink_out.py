@@ -1,4 +1,5 @@
-"""MAVLink out on ``udpin``: only peers that speak MAVLink are answered, a bounded number, not forever."""
+"""MAVLink out on ``udpin``: only peers that speak MAVLink are answered, a bounded number, not
+forever."""
 
 from __future__ import annotations
 

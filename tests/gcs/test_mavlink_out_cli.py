@@ -1,4 +1,5 @@
-"""``oceano gcs --mavlink-out`` repeatable: each flag one endpoint, as ``[[mavlink_out]]`` tables are."""
+"""``oceano gcs --mavlink-out`` repeatable: each flag one endpoint, as ``[[mavlink_out]]`` tables
+are."""
 
 from __future__ import annotations
 

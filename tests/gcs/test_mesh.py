@@ -1,4 +1,5 @@
-"""Several GCS on one mesh, without sockets: the role machine, the merged status, a takeover on the sim clock."""
+"""Several GCS on one mesh, without sockets: the role machine, the merged status, a takeover on the
+sim clock."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The MAVLink vehicle proxy's sans-IO core with a fake fleet: what a client asks, what it is answered.
+"""The MAVLink vehicle proxy's sans-IO core with a fake fleet: what a client asks, what it is
+answered.
 
 The fake stands for the GCS core (its views, its verbs, the boats' radio answers); the real
 thing is exercised end to end by tests/e2e/test_mavproxy_proxy.py and test_mavsdk_proxy.py.
@@ -220,7 +221,8 @@ def test_a_mode_change_is_accepted_at_once_and_every_retry_again() -> None:
     fleet.mode = 10  # AUTO
     core.tick(0.6)
     out = _msgs(core.receive(CLIENT, hold, 1.0))
-    # ACCEPTED at once, never IN_PROGRESS (MAVSDK's mission plugins end a mode change at one, as BUSY).
+    # ACCEPTED at once, never IN_PROGRESS (MAVSDK's mission plugins end a mode change at one, as
+    # BUSY).
     assert _acks(out) == [(set_mode, mav.MAV_RESULT_ACCEPTED)]
     assert _texts(out) == [(mav.MAV_SEVERITY_INFO, "mode HOLD: sent, the boat's answer follows")]
     assert fleet.requests == [{"verb": "mode", "vessel": 2, "mode": "HOLD"}]
@@ -232,7 +234,8 @@ def test_a_mode_change_is_accepted_at_once_and_every_retry_again() -> None:
         and core.stats.commands_retried == 1
         and core.stats.progress_sent == 0
     )
-    # The boat refuses: a STATUSTEXT says so, no late COMMAND_ACK (MAVSDK would end a later mode change with it).
+    # The boat refuses: a STATUSTEXT says so, no late COMMAND_ACK (MAVSDK would end a later mode
+    # change with it).
     fleet.results.append((set_mode, mav.MAV_RESULT_FAILED))
     out = _msgs(core.tick(2.0, 2.0))
     assert _acks(out) == [] and _texts(out) == [
@@ -246,7 +249,8 @@ def test_a_mode_change_is_accepted_at_once_and_every_retry_again() -> None:
     assert [r.get("mode") for r in fleet.requests] == ["HOLD", "HOLD", "AUTO"] and len(
         core.pending
     ) == 1
-    # MISSION_START of an armed vessel with AUTO in flight: the same verb, not sent up the radio again.
+    # MISSION_START of an armed vessel with AUTO in flight: the same verb, not sent up the radio
+    # again.
     fleet.armed = True
     core.tick(3.3)
     start = enc.encode(
@@ -318,8 +322,8 @@ def test_unanswered_commands_fail_with_the_reason_and_refused_verbs_are_denied()
     out = _msgs(core.tick(12.0))  # ack_timeout_s (10 s) without the boat's answer
     assert _acks(out) == [(rtl_cmd, mav.MAV_RESULT_FAILED)]
     assert _texts(out) == [(mav.MAV_SEVERITY_WARNING, "mode RTL failed: no answer in 10 s")]
-    # MISSION_START is answered as a mode change is (MAVSDK's start_mission reads IN_PROGRESS as BUSY);
-    # the boat never confirms it: a STATUSTEXT says so.
+    # MISSION_START is answered as a mode change is (MAVSDK's start_mission reads IN_PROGRESS as
+    # BUSY); the boat never confirms it: a STATUSTEXT says so.
     start = enc.encode(
         mav.MAVLink_command_long_message(2, 1, mav.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
     )

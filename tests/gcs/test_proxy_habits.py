@@ -1,8 +1,9 @@
 """ArduPilot Rover's habits kept by the proxy core (:mod:`gcs.proxy.habits`), with the fake fleet.
 
-Parameter refusals as the parameter protocol says (PARAM_ERROR before the unchanged value), the
-HOLD at a mission's end, DO_CHANGE_SPEED within the vessel's limit (and the verb it runs), PROTOCOL_VERSION on request
-and the geofence reported disabled. The real processes are in tests/e2e/test_proxy_habits.py.
+Parameter refusals as the parameter protocol says (PARAM_ERROR before the unchanged value), the HOLD
+at a mission's end, DO_CHANGE_SPEED within the vessel's limit (and the verb it runs),
+PROTOCOL_VERSION on request and the geofence reported disabled. The real processes are in
+tests/e2e/test_proxy_habits.py.
 """
 
 from __future__ import annotations

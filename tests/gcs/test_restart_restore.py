@@ -1,8 +1,10 @@
-"""A restart that is quiet, without sockets: the restored plan, the boats' phase, the grace, the records.
+"""A restart that is quiet, without sockets: the restored plan, the boats' phase, the grace, the
+records.
 
-The sans-IO parts (:class:`gcs.core.channel.Channel`, :class:`gcs.core.registry.Registry`, the plan and
-channel records of :mod:`gcs.core.linkplan` and :mod:`gcs.records.store`) each on their own, then the whole core
-killed and restarted mid-mission against SITL boats on the simulated clock (:mod:`gcs.sitl.harness`).
+The sans-IO parts (:class:`gcs.core.channel.Channel`, :class:`gcs.core.registry.Registry`, the plan
+and channel records of :mod:`gcs.core.linkplan` and :mod:`gcs.records.store`) each on their own,
+then the whole core killed and restarted mid-mission against SITL boats on the simulated clock
+(:mod:`gcs.sitl.harness`).
 """
 
 from __future__ import annotations
@@ -151,13 +153,13 @@ def _fleet(seed: int = 1, n: int = 4):
 
 def test_a_core_killed_mid_mission_restarts_on_its_plan_at_the_boats_phase_on_the_sim_clock():
     """4 boats at 5 % loss: the GCS dies mid-mission (its records as the state DB last had them),
-    the boats sail on for 8 s (their GCS-loss failsafe fires at 5 s: each finishes what it holds
-    and keeps station, still in AUTO), a new core restores them: its first beacon lands at their
-    phase, nothing collides, nobody is lost, no plan or origin is sent again, and every mission
-    ends with nothing the boats held sent twice, without an operator command. Boat 4, which its
-    operator put in HOLD before the kill, stays in HOLD: a failsafe's hold is the boat's (its mode
-    stays AUTO, its windows resume it), an operator's is a mode, and a restart sends no mode. (A
-    restore without the plan, as before, had 249 collisions in the minute after: benchmarks/restart.py.)"""
+    the boats sail on for 8 s (their GCS-loss failsafe fires at 5 s: each finishes what it holds and
+    keeps station, still in AUTO), a new core restores them: its first beacon lands at their phase,
+    nothing collides, nobody is lost, no plan or origin is sent again, and every mission ends with
+    nothing the boats held sent twice, without an operator command. Boat 4, which its operator put
+    in HOLD before the kill, stays in HOLD: a failsafe's hold is the boat's (its mode stays AUTO,
+    its windows resume it), an operator's is a mode, and a restart sends no mode. (A restore without
+    the plan, as before, had 249 collisions in the minute after: benchmarks/restart.py.)"""
     cfg, core, sim, radio, h = _fleet()
     h.run(15.0)
     for s in range(1, 5):
@@ -170,7 +172,8 @@ def test_a_core_killed_mid_mission_restarts_on_its_plan_at_the_boats_phase_on_th
             },
             h.t_s,
         )
-    saved = {}  # what the service's store holds: each network's latest record, saved when it changed
+    # what the service's store holds: each network's latest record, saved when it changed
+    saved = {}
     for _ in range(40):
         h.run(1.0)
         saved.update({r.network: r for r in core.take_dirty_channels()})

@@ -111,7 +111,8 @@ async def _run(zport: int) -> tuple[dict, dict, dict]:
                 ):
                     beacons_at_command = beacons(0)
                 if beacons_at_command is not None and beacons(0) >= beacons_at_command + 2:
-                    break  # a whole cycle more on network 0 (two beacons): anything sent there arrived
+                    # a whole cycle more on network 0 (two beacons): anything sent there arrived
+                    break
             sub.undeclare()
         stop.set()
         await task

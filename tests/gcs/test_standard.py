@@ -1,4 +1,5 @@
-"""Standard MAVLink boats: samples from standard telemetry, decimated windowed missions, the core's entry."""
+"""Standard MAVLink boats: samples from standard telemetry, decimated windowed missions, the core's
+entry."""
 
 from __future__ import annotations
 

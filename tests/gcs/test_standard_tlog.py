@@ -1,4 +1,5 @@
-"""``oceano replay --standard-tlog``: what the MAVLink endpoint would have served, read by stock pymavlink.
+"""``oceano replay --standard-tlog``: what the MAVLink endpoint would have served, read by stock
+pymavlink.
 
 Two boats' samples in a tlog (as the GCS writes it), the replay command as a process, and the
 output read by pymavlink's own ``mavlogdump.py`` with its default dialect (no oceano anything):

@@ -58,7 +58,8 @@ def test_a_boat_heading_away_from_its_path_tracks_it_from_the_first_metre() -> N
         "y_m": log.y_m - boat.frame.offset[1],
     }
     xte = mission_cross_track_m(truth, path, finished_at)
-    # Planned from its position alone: max 4.96 m, RMS 1.30 m on this run; from its pose 0.54 m, 0.19 m.
+    # Planned from its position alone: max 4.96 m, RMS 1.30 m on this run;
+    # from its pose 0.54 m, 0.19 m.
     assert xte.max() < 1.0, xte.max()
     assert float(np.sqrt(np.mean(xte**2))) < 0.3
     # The boat moved off along its path, metres of it (not a path that left it where it lay).

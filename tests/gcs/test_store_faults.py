@@ -1,4 +1,5 @@
-"""Faults in our own outputs: a state DB that is empty, foreign or corrupt; a tlog that cannot be written."""
+"""Faults in our own outputs: a state DB that is empty, foreign or corrupt; a tlog that cannot be
+written."""
 
 from __future__ import annotations
 
@@ -62,7 +63,8 @@ def test_an_empty_file_is_an_error_unless_fresh(tmp_path: Path) -> None:
         Store(db)
     s = Store(db, fresh=True, wall=lambda: 1_700_000_000.0)
     assert s.load() == [] and s.set_aside is not None and s.set_aside.read_bytes() == b""
-    # State was lost: what the boats hold is unknown, so path ids do not start at the 1 every fresh start gives.
+    # State was lost: what the boats hold is unknown, so path ids do not start at the 1 every fresh
+    # start gives.
     assert s.next_path_id_floor() == 1 + 1_700_000_000 % 65535 != 1
 
 
@@ -72,7 +74,8 @@ def test_an_empty_file_is_an_error_unless_fresh(tmp_path: Path) -> None:
         (lambda p: p.write_text("not a database\n"), "is not an SQLite database"),
         (
             lambda p: _sql(p, "CREATE TABLE users(name TEXT)", "INSERT INTO users VALUES ('ann')"),
-            r"SQLite database that is not an oceano state DB \(application_id 0x0, tables \['users'\]\)",
+            r"SQLite database that is not an oceano state DB "
+            r"\(application_id 0x0, tables \['users'\]\)",
         ),
         (lambda p: _sql(p, "PRAGMA user_version=0"), "SQLite database with no tables"),
         (
@@ -111,11 +114,11 @@ def test_a_file_of_schema_1_is_adopted(tmp_path: Path) -> None:
     db = tmp_path / "gcs.db"
     _sql(
         db,
-        "CREATE TABLE vessel (sysid INTEGER PRIMARY KEY, kind TEXT NOT NULL, next_path_id INTEGER NOT NULL, "
-        "estimate TEXT)",
-        "CREATE TABLE path (sysid INTEGER PRIMARY KEY REFERENCES vessel(sysid), path_id INTEGER NOT NULL, "
-        "points BLOB NOT NULL, held_first INTEGER NOT NULL, held_end INTEGER NOT NULL, "
-        "current_index INTEGER NOT NULL, payload TEXT NOT NULL)",
+        "CREATE TABLE vessel (sysid INTEGER PRIMARY KEY, kind TEXT NOT NULL, "
+        "next_path_id INTEGER NOT NULL, estimate TEXT)",
+        "CREATE TABLE path (sysid INTEGER PRIMARY KEY REFERENCES vessel(sysid), "
+        "path_id INTEGER NOT NULL, points BLOB NOT NULL, held_first INTEGER NOT NULL, "
+        "held_end INTEGER NOT NULL, current_index INTEGER NOT NULL, payload TEXT NOT NULL)",
         "INSERT INTO vessel VALUES (3, 'oceano', 7, NULL)",
     )
     s = Store(db)
@@ -258,7 +261,8 @@ def test_path_ids_are_not_reused_after_a_restart_or_a_delete(tmp_path: Path) -> 
     s.close()
     again = Store(db)
     assert [r.vid for r in again.load()] == [2]
-    # Vessel 1 is forgotten, but its boat may still hold path 8: a returning vessel starts at 9 or more.
+    # Vessel 1 is forgotten, but its boat may still hold path 8: a returning vessel starts at 9 or
+    # more.
     assert again.next_path_id_floor() == 9
     again.delete([2, 5])
     again.close()

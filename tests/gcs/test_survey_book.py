@@ -112,7 +112,7 @@ def test_record_round_trip_resumes_the_states_and_refuses_a_bad_record():
         assert payload["schema"] == schema and len(__import__("json").dumps(payload)) < 4_000
 
 
-def test_a_line_its_owner_is_still_on_stays_running_across_a_restart_and_the_survey_is_not_complete():
+def test_a_line_its_owner_is_still_on_stays_running_across_a_restart_and_the_survey_is_incomplete():
     book = _book()
     book.allocate({1: (-30.0, 0.0), 2: (-30.0, 150.0)})
     for i, _lid in enumerate(

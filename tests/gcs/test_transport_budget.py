@@ -44,7 +44,8 @@ def test_a_wake_up_ends_after_its_time_budget_and_the_rest_follows_in_order() ->
         assert got == list(range(60))  # nothing lost, in order
         gaps = [b - a for a, b in itertools.pairwise(ticks)]
         per_wake = round(link.BUDGET_S / COST_S)
-        # Timers ran between wake-ups: never more than one budget's worth (and one more) between them.
+        # Timers ran between wake-ups: never more than one budget's worth (and one more) between
+        # them.
         assert max(gaps) <= per_wake + 2, gaps
         assert link.yields >= 60 // (per_wake + 2)
         link.close()

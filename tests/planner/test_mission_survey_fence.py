@@ -79,7 +79,8 @@ y_m = 80.0
     [
         ("[[waypoint]]\nx_m = 0\ny_m = 0\n", "missing table \\[origin\\]"),
         (
-            "[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[[waypoint]]\nx_m = 0\ny_m = 0\n[[waypoint]]\nx_m = 5\n",
+            "[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n"
+            "[[waypoint]]\nx_m = 0\ny_m = 0\n[[waypoint]]\nx_m = 5\n",
             "waypoint\\[1\\]: missing key 'y_m'",
         ),
         ("[origin]\nlat_deg = 95.0\nlon_deg = 9.9\n", "lat_deg"),

@@ -1,4 +1,5 @@
-"""A path planned from the boat's pose leaves along its heading and turns onto the path within the limits."""
+"""A path planned from the boat's pose leaves along its heading and turns onto the path within the
+limits."""
 
 from __future__ import annotations
 

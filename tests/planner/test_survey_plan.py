@@ -1,5 +1,6 @@
 """Fleet survey planning: lines cover random areas, every line goes to one boat, every path is
-feasible and stays in the water; the balanced allocation against the equal split; run-line import."""
+feasible and stays in the water; the balanced allocation against the equal split; run-line
+import."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
-"""Zenoh logins throttled per source: a password-guessing flood from one address gets a few tries, the
-operator on another address logs in meanwhile, and every refusal is counted.
+"""Zenoh logins throttled per source: a password-guessing flood from one address gets a few tries,
+the operator on another address logs in meanwhile, and every refusal is counted.
 
 The flood is real zenoh clients with a wrong password against the GCS's embedded router on loopback;
 the operator's session binds its source to 127.0.0.2 (zenoh's ``#bind=`` endpoint option), another

@@ -1,4 +1,5 @@
-"""The ship's network encrypted: Zenoh over TLS, with the CA and certificates README's openssl commands make.
+"""The ship's network encrypted: Zenoh over TLS, with the CA and certificates README's openssl
+commands make.
 
 Real zenoh sessions on loopback: a console that holds the CA connects and logs in, one without it
 (or trusting another CA, or without a client certificate under mutual TLS) is refused, and a
@@ -208,7 +209,8 @@ def test_a_console_with_the_ca_connects_over_tls_and_commands(pki: Path, gated: 
         reply = send_command(
             _console(endpoint, tls_ca=str(pki / "ca.pem")), FLEET, {"verb": "hold"}, 3.0
         )
-        # the gate relays TLS untouched: the console still checks the router's certificate end to end
+        # the gate relays TLS untouched: the console still checks the router's certificate
+        # end to end
         with pytest.raises(BusOpenError):
             FleetBus(_console(endpoint, tls_ca=str(pki / "other-ca.pem"))).open().close()
     assert reply == {"ok": True, "result": {"verb": "hold"}}

@@ -1,6 +1,7 @@
-"""The reader of named files (:mod:`planner.files`) and the GCS's read-ahead (:mod:`gcs.operator.files`),
-in process: devices, FIFOs and oversized files refused without reading them, links and ``..`` out of
-the folders refused like missing files, a read that hangs bounded by its timeout, hung reads capped."""
+"""The reader of named files (:mod:`planner.files`) and the GCS's read-ahead
+(:mod:`gcs.operator.files`), in process: devices, FIFOs and oversized files refused without reading
+them, links and ``..`` out of the folders refused like missing files, a read that hangs bounded by
+its timeout, hung reads capped."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""Faults in the GCS's own outputs: a tlog that cannot be written never blinds fusion; a state DB that
-is not ours, empty or corrupt stops start-up with a message naming it (``--fresh-state`` is the way out).
+"""Faults in the GCS's own outputs: a tlog that cannot be written never blinds fusion; a state DB
+that is not ours, empty or corrupt stops start-up with a message naming it (``--fresh-state`` is the
+way out).
 
 In process: a real :class:`GcsService` on a UDP link, its tlog on ``/dev/full`` (every write fails
 with ENOSPC, for real) and its state DB made read-only while it runs. As processes: ``oceano gcs``
@@ -174,8 +175,8 @@ def test_a_corrupt_row_stops_start_up_naming_table_and_row(tmp_path: Path) -> No
     r = _gcs("--state-db", str(db), "--duration", "5")
     assert r.returncode == 2, r.stderr
     assert (
-        f"oceano gcs: state DB {db}: table path, row 1 (vessel 1): current_index = 280: expected an integer "
-        f"in 0..99"
+        f"oceano gcs: state DB {db}: table path, row 1 (vessel 1): current_index = 280: "
+        "expected an integer in 0..99"
     ) in r.stderr
 
 

@@ -1,4 +1,5 @@
-"""Attacks on the MAVLink vehicle proxy's signing (issue 32, "Trust, second pass"), over real sockets.
+"""Attacks on the MAVLink vehicle proxy's signing (issue 32, "Trust, second pass"), over real
+sockets.
 
 - A signed HEARTBEAT + DO_SET_MODE HOLD captured from an operator and replayed from another UDP
   port, to real ``oceano gcs``/``link``/``sim`` processes: the replay is refused (the boat stays
@@ -38,7 +39,8 @@ from tests.procs import oceano_process, wait_until
 
 
 class _Station:
-    """A ground station on a UDP socket of its own: signs with ``key`` (None: unsigned), keeps every frame heard."""
+    """A ground station on a UDP socket of its own: signs with ``key`` (None: unsigned), keeps every
+    frame heard."""
 
     def __init__(
         self, to: tuple[str, int], key: bytes | None, check_key: bytes | None = None
@@ -161,7 +163,8 @@ def test_a_signed_hold_replayed_from_another_port_is_refused_and_the_replayer_he
         for _ in range(3):
             replayer.send(*captured)
         seen = len(_modes(op, 2))
-        # Twenty more of vessel 2's heartbeats (4 s of GCS time at 5x): a HOLD run would show in them.
+        # Twenty more of vessel 2's heartbeats (4 s of GCS time at 5x): a HOLD run would show in
+        # them.
         wait_until(
             lambda: beat_and_read(lambda: len(_modes(op, 2)) >= seen + 20),
             "20 more heartbeats",

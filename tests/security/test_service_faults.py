@@ -74,7 +74,8 @@ def test_injected_faults_are_survived_counted_and_logged_once(
             command.armed = True
             with pytest.raises(CommandFailed, match="injected in a command"):
                 service.command({"verb": "status"})
-            # The two commands that killed the GCS after replying ok are refused before anything changes.
+            # The two commands that killed the GCS after replying ok are refused before anything
+            # changes.
             for bad in (
                 {"verb": "set_rates", "rate_hz": 0.001},
                 {"verb": "assign", "vessel": 1, "waypoints": [[0, 0], [3e7, 0]]},

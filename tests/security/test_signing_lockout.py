@@ -1,9 +1,9 @@
-"""The issue's lock-out, in-process on the simulated clock: a holder of the fleet key sends vessel 1's
-stream a frame every 9.5 s dated 9.9 s ahead (inside the 10 s lead bound). It used to refuse the
-boat's telemetry for 9.9 s of every 9.5 s (5.0 -> 0.25 states/s, vessel declared lost); the
-verifier now moves the stream only to the GCS's clock, so the boat's rate stays what it was
-(600 of 600 samples; 5 of 600 on the code before). The same on a boat, against the GCS's
-heartbeats: 600 of 600 taken and no failsafe (266 of 600 and the GCS-loss failsafe before)."""
+"""The issue's lock-out, in-process on the simulated clock: a holder of the fleet key sends vessel
+1's stream a frame every 9.5 s dated 9.9 s ahead (inside the 10 s lead bound). It used to refuse the
+boat's telemetry for 9.9 s of every 9.5 s (5.0 -> 0.25 states/s, vessel declared lost); the verifier
+now moves the stream only to the GCS's clock, so the boat's rate stays what it was (600 of 600
+samples; 5 of 600 on the code before). The same on a boat, against the GCS's heartbeats: 600 of 600
+taken and no failsafe (266 of 600 and the GCS-loss failsafe before)."""
 
 from __future__ import annotations
 

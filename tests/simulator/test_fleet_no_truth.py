@@ -1,5 +1,5 @@
-"""A simulated fleet without its truth log (``SimFleet(log=False)``, ``oceano sim --no-truth``): a run of
-days keeps nothing per tick, and asking for the truth it did not keep is a typed error."""
+"""A simulated fleet without its truth log (``SimFleet(log=False)``, ``oceano sim --no-truth``): a
+run of days keeps nothing per tick, and asking for the truth it did not keep is a typed error."""
 
 from __future__ import annotations
 

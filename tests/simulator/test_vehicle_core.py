@@ -1,4 +1,5 @@
-"""The SITL boat's MAVLink core, sans-IO on simulated time: commands, windows, link plan, failsafe."""
+"""The SITL boat's MAVLink core, sans-IO on simulated time: commands, windows, link plan,
+failsafe."""
 
 from __future__ import annotations
 
@@ -72,7 +73,8 @@ class Bench:
         beacon_s: float | None = None,
         beacon_until_s: float = math.inf,
     ) -> list[tuple[float, Frame]]:
-        """Advance to ``until_s``, polling every ``dt_s``; optional GCS heartbeat every ``beacon_s``."""
+        """Advance to ``until_s``, polling every ``dt_s``; optional GCS heartbeat every
+        ``beacon_s``."""
         out = []
         next_beacon = self.t
         while self.t < until_s - 1e-9:

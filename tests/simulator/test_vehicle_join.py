@@ -1,8 +1,8 @@
 """A boat joining a channel, as the boat sees it: switch-on, join windows, its request, its slot.
 
-One simulated boat and a GCS that talks to it in bytes (:class:`tests.simulator.test_vehicle_core.Bench`,
-on a simulated clock). The fleet-level figures (12 boats in 5 cycles) are in
-``tests/gcs/test_channel_join.py`` and ``benchmarks/channel.py``.
+One simulated boat and a GCS that talks to it in bytes
+(:class:`tests.simulator.test_vehicle_core.Bench`, on a simulated clock). The fleet-level figures
+(12 boats in 5 cycles) are in ``tests/gcs/test_channel_join.py`` and ``benchmarks/channel.py``.
 """
 
 from __future__ import annotations
@@ -32,9 +32,7 @@ def _window(
     return dm.JoinWindow(1, start_s, minislots, minislot_s, tuple(joined))
 
 
-def test_a_boat_switched_on_sends_only_its_heartbeat_until_it_hears_a_beacon_or_listen_s_passes() -> (
-    None
-):
+def test_a_boat_switched_on_sends_only_its_heartbeat_until_it_hears_a_beacon_or_listen_s_passes():
     b = Bench(config=VehicleConfig(free_jitter_s=0.0))  # listen_s 5 s, the default
     early = b.run(5.0)
     assert set(_names(early)) == {"HEARTBEAT"} and 4 <= len(early) <= 6  # 1 Hz, nothing else

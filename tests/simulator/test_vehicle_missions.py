@@ -1,4 +1,5 @@
-"""The boat's mission-protocol server, sans-IO: driven by messages and times alone, no core, no socket."""
+"""The boat's mission-protocol server, sans-IO: driven by messages and times alone, no core, no
+socket."""
 
 from __future__ import annotations
 

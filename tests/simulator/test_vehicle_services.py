@@ -1,6 +1,6 @@
-"""The SITL boat answers what stock ground stations ask beyond the basics (issue 16), on simulated time:
-GET_HOME_POSITION, DO_CHANGE_SPEED, REQUEST_DATA_STREAM, TIMESYNC, PING, MAVFTP, the SYS_STATUS
-health bits, and the guided goto by DO_REPOSITION, MISSION_ITEM current=2 and
+"""The SITL boat answers what stock ground stations ask beyond the basics (issue 16), on simulated
+time: GET_HOME_POSITION, DO_CHANGE_SPEED, REQUEST_DATA_STREAM, TIMESYNC, PING, MAVFTP, the
+SYS_STATUS health bits, and the guided goto by DO_REPOSITION, MISSION_ITEM current=2 and
 SET_POSITION_TARGET_GLOBAL_INT."""
 
 from __future__ import annotations

@@ -90,7 +90,8 @@ STEPS = tc.steps_for_sigma((0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005))
 
 
 def telemetry_cases():
-    """OCEANO_TELEMETRY frames: coarse and full, with and without a path, gaps in validity, glitches."""
+    """OCEANO_TELEMETRY frames: coarse and full, with and without a path, gaps in validity,
+    glitches."""
     run = realistic_samples(n=12)
     yield (
         "telemetry_coarse",

@@ -1,11 +1,12 @@
-"""The web console in a real headless Chromium (Debian's), against a real GCS, SITL boats and Zenoh ACL.
+"""The web console in a real headless Chromium (Debian's), against a real GCS, SITL boats and Zenoh
+ACL.
 
 One fleet for the module: ``oceano gcs`` (embedded router, a users file: ``operator`` may command,
-``viewer`` only read), ``oceano sim`` with two boats on a long mission at Aalborg, and two ``oceano web``
-servers, one logged in as the operator and one as the reader. A test-side Zenoh session (the
-reader's account) records every state the GCS puts, so the page is checked against the bus. Each
-page logs in with the URL its server printed (``?token=``), as a user would; one without it is
-refused, and so is a page of another site that frames the console.
+``viewer`` only read), ``oceano sim`` with two boats on a long mission at Aalborg, and two
+``oceano web`` servers, one logged in as the operator and one as the reader. A test-side Zenoh
+session (the reader's account) records every state the GCS puts, so the page is checked against the
+bus. Each page logs in with the URL its server printed (``?token=``), as a user would; one without
+it is refused, and so is a page of another site that frames the console.
 """
 
 from __future__ import annotations
@@ -216,12 +217,14 @@ def test_the_page_shows_every_vessel_where_the_bus_has_it_and_they_move(fleet, c
             f"vessel {vid}: the page shows t_s={t}, which the bus never carried"
         )
         assert (x, y) == (on_bus["x_m"], on_bus["y_m"])
-    # The page follows the bus: it shows what the bus had when asked, or a later state, and moves on.
+    # The page follows the bus: it shows what the bus had when asked, or a later state,
+    # and moves on.
     with bus.lock:
         t_bus = {str(vid): bus.latest[vid]["t_s"] for vid in (1, 2)}
     page.wait_for_function(
         "([bus, first]) => [...document.querySelectorAll('g.vessel')].every(e =>"
-        " Number(e.dataset.t) >= bus[e.dataset.vessel] && Number(e.dataset.t) > first[e.dataset.vessel])",
+        " Number(e.dataset.t) >= bus[e.dataset.vessel]"
+        " && Number(e.dataset.t) > first[e.dataset.vessel])",
         arg=[t_bus, {str(vid): t for vid, (_, _, t) in first.items()}],
         timeout=WAIT_MS,
     )
@@ -276,7 +279,8 @@ def test_logging_out_in_one_tab_sends_every_tab_of_that_login_to_the_form(fleet)
             )
         tab.click("#logout button")
         tab.wait_for_url(base + "/login", timeout=WAIT_MS)
-        # The server closed the other tab's socket; refused on reconnecting, its page asks for a login.
+        # The server closed the other tab's socket; refused on reconnecting, its page asks for a
+        # login.
         other.wait_for_url(base + "/login", timeout=WAIT_MS)
         assert other.locator("form#login").count() == 1 and context.cookies() == []
     finally:
@@ -317,7 +321,8 @@ def test_a_page_of_another_site_cannot_frame_the_console(fleet) -> None:
     page.goto("about:blank")  # another page, not of this server's origin
     src = f"http://{urlsplit(fleet['urls']['operator']).netloc}/"
     page.set_content(f'<iframe id="f" src="{src}"></iframe>')
-    # Chromium refuses to render it (frame-ancestors 'none', X-Frame-Options DENY): an error page instead.
+    # Chromium refuses to render it (frame-ancestors 'none', X-Frame-Options DENY): an error page
+    # instead.
     wait_until(
         lambda: any(f.url.startswith("chrome-error://") for f in page.frames),
         "the frame refused",
@@ -379,7 +384,8 @@ def test_a_reader_account_cannot_command(fleet) -> None:
     page.wait_for_selector(f"#replies li[data-id='{cid}'][data-ok='false']", timeout=WAIT_MS)
     assert "CommandTimeout" in page.inner_text(f"#replies li[data-id='{cid}']")
     page.wait_for_function(
-        "() => document.querySelector('#alerts').textContent.includes('command hold to vessel 2 refused')",
+        "() => document.querySelector('#alerts').textContent"
+        ".includes('command hold to vessel 2 refused')",
         timeout=WAIT_MS,
     )
     assert not page.is_checked("#sound")  # alerts are silent unless asked
@@ -399,7 +405,8 @@ def test_an_operators_hold_reaches_the_boat(fleet) -> None:
     bus = fleet["bus"]
     wait_until(lambda: bus.mode(1) == "HOLD", "vessel 1 in HOLD on the bus", fleet["procs"])
     page.wait_for_function(
-        "() => document.querySelector(\"tr[data-vessel='1'] .c-mode\").textContent.startsWith('HOLD')",
+        "() => document.querySelector(\"tr[data-vessel='1'] .c-mode\")"
+        ".textContent.startsWith('HOLD')",
         timeout=WAIT_MS,
     )
     assert bus.mode(2) == "AUTO"
@@ -461,7 +468,8 @@ def test_a_recorded_run_replays_in_the_browser(fleet) -> None:
         last_t = max(
             json.loads(line).get("t_s", 0) for line in recorded if '"oceano.state/1"' in line
         )
-        # Played to its end: the last recorded time is on the page, with both vessels and their paths.
+        # Played to its end: the last recorded time is on the page, with both vessels and their
+        # paths.
         page.wait_for_function(
             "t => [...document.querySelectorAll('g.vessel')].some(e => Number(e.dataset.t) >= t)",
             arg=last_t,
@@ -490,7 +498,8 @@ def test_when_the_gcs_stops_the_page_says_so_and_turns_commands_off(fleet) -> No
     gcs.terminate()
     gcs.wait(timeout=30)
     page.wait_for_function(
-        "() => document.querySelector('#alerts').textContent.includes(\"command queryable is gone\")",
+        "() => document.querySelector('#alerts').textContent"
+        '.includes("command queryable is gone")',
         timeout=WAIT_MS,
     )
     assert page.inner_text("#access") == "commands: read-only"

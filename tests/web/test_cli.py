@@ -1,4 +1,5 @@
-"""``oceano web``'s words: bad options and an unreachable router are refused with a line naming them."""
+"""``oceano web``'s words: bad options and an unreachable router are refused with a line naming
+them."""
 
 from __future__ import annotations
 

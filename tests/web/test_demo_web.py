@@ -1,4 +1,5 @@
-"""``oceano demo`` starts the web console with the fleet and prints its address with the login token."""
+"""``oceano demo`` starts the web console with the fleet and prints its address with the login
+token."""
 
 from __future__ import annotations
 

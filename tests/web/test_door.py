@@ -1,9 +1,10 @@
-"""Who may open the web console (issue 32's attacks), over real sockets on loopback with aiohttp clients.
+"""Who may open the web console (issue 32's attacks), over real sockets on loopback with aiohttp
+clients.
 
 A page that rebinds its name to this machine, a local process with no login, a frame of another
 site, a full house of anonymous sockets and a password guesser: each is refused and counted, and a
-logged-in operator still gets in and commands. The policy's pure rules (:mod:`gcs.operator.web.guard`) are
-checked without a socket at the end.
+logged-in operator still gets in and commands. The policy's pure rules
+(:mod:`gcs.operator.web.guard`) are checked without a socket at the end.
 """
 
 from __future__ import annotations
@@ -92,7 +93,8 @@ def test_a_page_that_rebinds_its_name_to_this_server_is_refused_on_every_route()
             "Origin": f"http://rebind.attacker.example:{port}",
         }
         async with aiohttp.ClientSession() as http:
-            # Even with the token (which the attacker's page does not have): the name is not this server's.
+            # Even with the token (which the attacker's page does not have): the name is not this
+            # server's.
             for headers in (rebound, {**rebound, **AUTH}):
                 with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                     async with http.ws_connect(url + "/ws", headers=headers) as ws:

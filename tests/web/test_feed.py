@@ -178,9 +178,7 @@ def survey_events(book, fleet: str = "f") -> list[Received]:
     ]
 
 
-def test_a_survey_s_plan_lines_and_coverage_reach_the_browser_and_the_snapshot_and_are_bounded() -> (
-    None
-):
+def test_a_survey_s_plan_lines_and_coverage_reach_the_browser_and_the_snapshot_and_are_bounded():
     feed = WebFeed("f")
     book = _survey_book()
     got = [m for ev in survey_events(book) for m in feed.handle(ev, 0.0)[0]]

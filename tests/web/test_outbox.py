@@ -1,4 +1,5 @@
-"""A browser's outbox: latest value per key, events in order and bounded, a resync past the key bound."""
+"""A browser's outbox: latest value per key, events in order and bounded, a resync past the key
+bound."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Replay: a GCS's states.jsonl read, checked and played into the web console's feed at a chosen speed."""
+"""Replay: a GCS's states.jsonl read, checked and played into the web console's feed at a chosen
+speed."""
 
 from __future__ import annotations
 

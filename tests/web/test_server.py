@@ -1,4 +1,5 @@
-"""The web server over real sockets on loopback (aiohttp client): snapshot, input bounds, command replies.
+"""The web server over real sockets on loopback (aiohttp client): snapshot, input bounds, command
+replies.
 
 The GCS side is a plain coroutine here (these tests are about what the server accepts and
 answers); tests/web/test_browser.py runs the same server against a real GCS and Zenoh ACL. The
@@ -123,7 +124,8 @@ def test_commands_are_passed_on_and_answered_and_bad_input_is_refused_and_counte
             await ws.send_str("not json")
             await ws.send_str(json.dumps({"t": "command", "id": True, "verb": "hold"}))
             await ws.send_bytes(b"\x00")
-            # Input is read in order: once the last command is answered, the frames before it were read.
+            # Input is read in order: once the last command is answered, the frames before it were
+            # read.
             await ws.send_str(json.dumps({"t": "command", "id": 99, "verb": "hold", "vessel": 1}))
             await _until(ws, lambda m: m["t"] == "reply" and m["id"] == 99)
         stats = server.stats()
