@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import stat
 
@@ -156,7 +157,7 @@ def test_encoder_timestamps_strictly_increase_within_a_tick_and_if_the_clock_ste
     )
     enc = Encoder(255, 190, signing_key=KEY, clock=lambda: next(times))
     ts = [signature_fields(enc.encode(_arm()))[1] for _ in range(26)]
-    assert all(b > a for a, b in zip(ts, ts[1:]))
+    assert all(b > a for a, b in itertools.pairwise(ts))
     assert ts[0] == 50 * 100_000 and ts[-1] == 60 * 100_000
 
 
@@ -336,9 +337,7 @@ def _judge(v: SignatureVerifier, raw: bytes) -> Verdict:
     return v.check(raw, raw[5], raw[6], int.from_bytes(raw[7:10], "little"), True)
 
 
-def test_a_key_holder_dating_a_frame_every_9_5_s_by_9_9_s_ahead_costs_the_genuine_sender_nothing() -> (
-    None
-):
+def test_a_key_holder_dating_a_frame_every_9_5_s_by_9_9_s_ahead_costs_the_genuine_sender_nothing():
     """The issue's lock-out: with max_lead_s = 10, today's verifier let one frame dated +9.9 s
     refuse the genuine sender for 9.9 s of every 9.5 s. Now the stream moves only to the clock."""
     now = [1_800_000_000.0]

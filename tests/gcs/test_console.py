@@ -171,9 +171,8 @@ def test_an_empty_fleet_says_which_fleets_are_on_the_bus():
     view = FleetView("default")
     assert view.hint() is None  # not asked yet
     hint = view.saw_fleets(keys)
-    assert (
-        hint
-        == "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (2 vessels)"
+    assert hint == (
+        "no vessel of fleet 'default'; fleets on the bus: kattegat (1 vessel), limfjord (2 vessels)"
     )
     assert view.render(0.0).splitlines()[-1] == hint
     assert (
@@ -329,7 +328,7 @@ def test_console_reconnects_when_the_router_comes_back(proc_cleanup):
             lambda r: [x.get("alive") for x in r if x["via"] == "liveliness"][-1] is True, records
         )
     proc.kill()
-    path = [r for r in records if r["key"].endswith("/path")][0]
+    path = next(r for r in records if r["key"].endswith("/path"))
     assert path["payload"]["points"] == [[0, 0], [9, 9]]
 
 

@@ -1,8 +1,9 @@
 """ArduPilot Rover's habits kept by the proxy core (:mod:`gcs.proxy.habits`), with the fake fleet.
 
-Parameter refusals as the parameter protocol says (PARAM_ERROR before the unchanged value), the
-HOLD at a mission's end, DO_CHANGE_SPEED within the vessel's limit (and the verb it runs), PROTOCOL_VERSION on request
-and the geofence reported disabled. The real processes are in tests/e2e/test_proxy_habits.py.
+Parameter refusals as the parameter protocol says (PARAM_ERROR before the unchanged value), the HOLD
+at a mission's end, DO_CHANGE_SPEED within the vessel's limit (and the verb it runs),
+PROTOCOL_VERSION on request and the geofence reported disabled. The real processes are in
+tests/e2e/test_proxy_habits.py.
 """
 
 from __future__ import annotations
@@ -210,7 +211,7 @@ def test_protocol_version_is_sent_on_either_request() -> None:
     ) == [(200, 200, 200)]
     for msgid in (mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION, mav.MAVLINK_MSG_ID_HOME_POSITION):
         out = _msgs(core.receive(CLIENT, _cmd(enc, mav.MAV_CMD_REQUEST_MESSAGE, msgid), 1.0))
-        assert [m.get_type() for m in out][0] == "COMMAND_ACK" and out[1].get_msgId() == msgid
+        assert out[0].get_type() == "COMMAND_ACK" and out[1].get_msgId() == msgid
 
 
 def test_the_geofence_is_reported_present_healthy_and_disabled() -> None:

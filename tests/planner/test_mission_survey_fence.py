@@ -79,7 +79,8 @@ y_m = 80.0
     [
         ("[[waypoint]]\nx_m = 0\ny_m = 0\n", "missing table \\[origin\\]"),
         (
-            "[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n[[waypoint]]\nx_m = 0\ny_m = 0\n[[waypoint]]\nx_m = 5\n",
+            "[origin]\nlat_deg = 57.0\nlon_deg = 9.9\n"
+            "[[waypoint]]\nx_m = 0\ny_m = 0\n[[waypoint]]\nx_m = 5\n",
             "waypoint\\[1\\]: missing key 'y_m'",
         ),
         ("[origin]\nlat_deg = 95.0\nlon_deg = 9.9\n", "lat_deg"),
@@ -117,7 +118,7 @@ def test_geojson_linestring_mission_and_json_error_line(tmp_path):
     p = plan_mission(m)
     assert p.spacing_m == 0.5 and p.limits.speed_mps == 1.0
     g = _write(tmp_path, "bad.geojson", '{"type": "Feature",\n "geometry": }')
-    with pytest.raises(MissionFileError, match="bad.geojson: line 2"):
+    with pytest.raises(MissionFileError, match=r"bad\.geojson: line 2"):
         load_mission(g)
 
 

@@ -1,5 +1,5 @@
-"""Zenoh logins throttled per source: a password-guessing flood from one address gets a few tries, the
-operator on another address logs in meanwhile, and every refusal is counted.
+"""Zenoh logins throttled per source: a password-guessing flood from one address gets a few tries,
+the operator on another address logs in meanwhile, and every refusal is counted.
 
 The flood is real zenoh clients with a wrong password against the GCS's embedded router on loopback;
 the operator's session binds its source to 127.0.0.2 (zenoh's ``#bind=`` endpoint option), another
@@ -172,7 +172,7 @@ def test_only_endpoints_others_can_reach_are_gated(tmp_path: Path) -> None:
         "tls/[::]:7450",
         "udp/0.0.0.0:7451",
     )
-    tls = dict(tls_cert=str(users), tls_key=str(users))  # any file will do: nothing opens
+    tls = {"tls_cert": str(users), "tls_key": str(users)}  # any file will do: nothing opens
     assert BusConfig(listen=listen, users_file=str(users), **tls).gated() == (
         "tcp/0.0.0.0:7449",
         "tls/[::]:7450",

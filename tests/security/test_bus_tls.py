@@ -1,4 +1,5 @@
-"""The ship's network encrypted: Zenoh over TLS, with the CA and certificates README's openssl commands make.
+"""The ship's network encrypted: Zenoh over TLS, with the CA and certificates README's openssl
+commands make.
 
 Real zenoh sessions on loopback: a console that holds the CA connects and logs in, one without it
 (or trusting another CA, or without a client certificate under mutual TLS) is refused, and a
@@ -115,12 +116,12 @@ def router(
     tls = (
         {}
         if protocol != "tls"
-        else dict(
-            tls_ca=str(pki / "ca.pem"),
-            tls_cert=str(pki / "router.pem"),
-            tls_key=str(pki / "router.key"),
-            tls_mtls=mtls,
-        )
+        else {
+            "tls_ca": str(pki / "ca.pem"),
+            "tls_cert": str(pki / "router.pem"),
+            "tls_key": str(pki / "router.key"),
+            "tls_mtls": mtls,
+        }
     )
     cfg = BusConfig(
         fleet=FLEET,
@@ -208,7 +209,8 @@ def test_a_console_with_the_ca_connects_over_tls_and_commands(pki: Path, gated: 
         reply = send_command(
             _console(endpoint, tls_ca=str(pki / "ca.pem")), FLEET, {"verb": "hold"}, 3.0
         )
-        # the gate relays TLS untouched: the console still checks the router's certificate end to end
+        # the gate relays TLS untouched: the console still checks the router's certificate
+        # end to end
         with pytest.raises(BusOpenError):
             FleetBus(_console(endpoint, tls_ca=str(pki / "other-ca.pem"))).open().close()
     assert reply == {"ok": True, "result": {"verb": "hold"}}
@@ -241,12 +243,12 @@ def test_a_console_without_the_ca_or_trusting_another_is_refused(pki: Path) -> N
 def test_mutual_tls_refuses_a_console_without_a_certificate_of_the_ca(pki: Path) -> None:
     with router(pki, mtls=True) as endpoint:
         ca = str(pki / "ca.pem")
-        mine = dict(
-            tls_ca=ca,
-            tls_cert=str(pki / "console.pem"),
-            tls_key=str(pki / "console.key"),
-            tls_mtls=True,
-        )
+        mine = {
+            "tls_ca": ca,
+            "tls_cert": str(pki / "console.pem"),
+            "tls_key": str(pki / "console.key"),
+            "tls_mtls": True,
+        }
         reply = send_command(_console(endpoint, **mine), FLEET, {"verb": "status"}, 3.0)
         assert reply["ok"]
         strange = dict(mine, tls_cert=str(pki / "stranger.pem"), tls_key=str(pki / "stranger.key"))

@@ -90,7 +90,8 @@ STEPS = tc.steps_for_sigma((0.5, 0.5, 0.05, 0.05, 0.05, 0.05, 0.02, 0.005))
 
 
 def telemetry_cases():
-    """OCEANO_TELEMETRY frames: coarse and full, with and without a path, gaps in validity, glitches."""
+    """OCEANO_TELEMETRY frames: coarse and full, with and without a path, gaps in validity,
+    glitches."""
     run = realistic_samples(n=12)
     yield (
         "telemetry_coarse",
@@ -150,8 +151,7 @@ def messages():
     yield "path_ack", PathAck(7, 32, 48, 40, Result.ACCEPTED, WINDOW_LAST)
     yield "guidance", Guidance(2, GuidanceMode.DIRECT, 1.5, -2.0, 3.0)
     yield "link_plan", LinkPlan(2, 11, 5.0, 5, 1.0, 0.3, 0.1, 0.0, step_mult=STEPS)
-    for name, t in telemetry_cases():
-        yield name, t
+    yield from telemetry_cases()
     yield "ack", UplinkAck(54006, 11, Result.ACCEPTED)
     yield (
         "link_plan_for_many",

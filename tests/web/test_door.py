@@ -1,9 +1,10 @@
-"""Who may open the web console (issue 32's attacks), over real sockets on loopback with aiohttp clients.
+"""Who may open the web console (issue 32's attacks), over real sockets on loopback with aiohttp
+clients.
 
 A page that rebinds its name to this machine, a local process with no login, a frame of another
 site, a full house of anonymous sockets and a password guesser: each is refused and counted, and a
-logged-in operator still gets in and commands. The policy's pure rules (:mod:`gcs.operator.web.guard`) are
-checked without a socket at the end.
+logged-in operator still gets in and commands. The policy's pure rules
+(:mod:`gcs.operator.web.guard`) are checked without a socket at the end.
 """
 
 from __future__ import annotations
@@ -92,7 +93,8 @@ def test_a_page_that_rebinds_its_name_to_this_server_is_refused_on_every_route()
             "Origin": f"http://rebind.attacker.example:{port}",
         }
         async with aiohttp.ClientSession() as http:
-            # Even with the token (which the attacker's page does not have): the name is not this server's.
+            # Even with the token (which the attacker's page does not have): the name is not this
+            # server's.
             for headers in (rebound, {**rebound, **AUTH}):
                 with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                     async with http.ws_connect(url + "/ws", headers=headers) as ws:
@@ -404,11 +406,13 @@ def test_anonymous_sockets_are_capped_per_address_and_one_login_per_session(monk
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                 await http.ws_connect(url + "/ws")
             assert info.value.status == 429
-            async with aiohttp.ClientSession(
-                connector=aiohttp.TCPConnector(local_addr=("127.0.0.2", 0))
-            ) as http2:
-                async with http2.ws_connect(url + "/ws") as ws:
-                    assert (await _hello(ws))["role"] == "reader"
+            async with (
+                aiohttp.ClientSession(
+                    connector=aiohttp.TCPConnector(local_addr=("127.0.0.2", 0))
+                ) as http2,
+                http2.ws_connect(url + "/ws") as ws,
+            ):
+                assert (await _hello(ws))["role"] == "reader"
             open_ += [await http.ws_connect(url + "/ws", headers=AUTH) for _ in range(2)]
             with pytest.raises(aiohttp.WSServerHandshakeError) as info:
                 await http.ws_connect(url + "/ws", headers=AUTH)
