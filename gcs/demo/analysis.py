@@ -183,6 +183,7 @@ def cross_track_by_path_m(
     truth: dict[str, np.ndarray],
     paths: dict[int, dict[str, np.ndarray]],
     states: dict[str, np.ndarray],
+    switch_s: float = 20.0,
 ) -> np.ndarray:
     """Cross-track error (m) of the true track, each true sample against the path in force at
     its time, while that path is being followed.
@@ -195,6 +196,12 @@ def cross_track_by_path_m(
     boat dropped out, a holiday re-queued); measured against its last path alone, the lines it
     sailed before read as hundreds of metres "off". ``paths``: every path the vessel was sent,
     by path id.
+
+    A state is stamped with its sample's time but names the path the GCS held when it fused it,
+    which on a loaded machine is some simulated seconds later (at ``--speed 10``, a tenth of a
+    wall second behind is a simulated second). So around a change of path, a true sample is
+    judged against each path that the states within ``switch_s`` simulated seconds of it name,
+    and the nearest counts: the boat follows one of them. Away from a change it is one path.
     """
     if not paths:
         return np.zeros(0)
@@ -213,12 +220,22 @@ def cross_track_by_path_m(
         keep = ~np.where(i >= 0, done[j], False)
     else:
         in_force, keep = np.full(t.shape, first), np.ones(t.shape, bool)
-    out = []
-    for pid in np.unique(in_force[keep]):
-        path = paths.get(int(pid), paths[first])  # a path whose record was not kept: the first
-        sel = keep & (in_force == pid)
-        out.append(cross_track_error(x[sel], y[sel], path["x_m"], path["y_m"]))
-    return np.concatenate(out) if out else np.zeros(0)
+    # The paths named by the states within switch_s of each sample, the one in force among them.
+    lo = np.searchsorted(st, t - switch_s, side="left")
+    hi = np.searchsorted(st, t + switch_s, side="right")
+    near = [
+        tuple(sorted({int(in_force[k]), *(int(p) for p in sp[lo[k] : hi[k]])}))
+        for k in range(t.size)
+    ]
+    xte = np.full(t.shape, np.nan)
+    for group in {n for n, k in zip(near, keep, strict=True) if k}:
+        sel = keep & np.array([n == group for n in near])
+        errs = [
+            cross_track_error(x[sel], y[sel], p["x_m"], p["y_m"])
+            for p in (paths.get(pid, paths[first]) for pid in group)  # unkept record: the first
+        ]
+        xte[sel] = np.min(errs, axis=0)
+    return xte[keep]
 
 
 def lost_spans(
@@ -432,10 +449,6 @@ def load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
     truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
     if (cfg.out / "truth_std.npz").exists():
         truth.update(load_truth(cfg.out / "truth_std.npz"))
-    gnss = (
-        load_raw_gnss(cfg.out / "gcs.tlog")
-        if (cfg.out / "gcs.tlog").exists()
-        else {}
-    )
+    gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
     gnss.update(load_standard_samples(cfg.out / "states.jsonl"))
     return states, truth, gnss

@@ -101,9 +101,7 @@ def test_replaying_the_tlog_reproduces_the_fused_states(demo) -> None:
     cfg, _, _ = demo
     live = [json.loads(line) for line in (cfg.out / "states.jsonl").read_text().splitlines()]
     live = [p for p in live if p["schema"] == "oceano.state/1"]
-    replayed = list(
-        replay_states(cfg.out / "gcs.tlog", core_config(GcsConfig(fleet="demo")))
-    )
+    replayed = list(replay_states(cfg.out / "gcs.tlog", core_config(GcsConfig(fleet="demo"))))
     assert len(replayed) == len(live)
     # Vessel by vessel: the live GCS interleaves vessels as its tasks ran (on a loaded machine two
     # states of different vessels once came in the other order), the replay as the tlog's

@@ -133,6 +133,32 @@ def test_a_replanned_boat_s_cross_track_is_taken_against_the_path_in_force() -> 
     )
 
 
+def test_around_a_change_of_path_the_boat_is_judged_against_the_paths_the_gcs_held() -> None:
+    # A state names the path the GCS held when it fused the sample, some simulated seconds after
+    # the sample's own time on a loaded machine: here path 2 (north along x = 20) shows from the
+    # state of t = 1 on, while the boat still sails path 1 (east along y = 0) until t = 2.
+    paths = {
+        1: {"x_m": np.array([0.0, 40.0]), "y_m": np.array([0.0, 0.0])},
+        2: {"x_m": np.array([20.0, 20.0]), "y_m": np.array([0.0, 40.0])},
+    }
+    truth = {
+        "t_s": np.arange(6.0),
+        "x_m": np.array([0.0, 10.0, 20.0, 20.2, 20.0, 30.0]),
+        "y_m": np.array([0.1, 0.0, 0.0, 10.0, 20.0, 15.0]),
+    }
+    states = {
+        "t_s": np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0]),
+        "path_id": np.array([1, 2, 2, 2, 2, 2]),
+        "finished": np.zeros(6, bool),
+    }
+    # Judged only against the path each state names, the boat at (10, 0) reads 10 m off.
+    assert np.isclose(cross_track_by_path_m(truth, paths, states, switch_s=0.0)[1], 10.0)
+    xte = cross_track_by_path_m(truth, paths, states, switch_s=2.0)
+    assert np.allclose(xte[:5], [0.1, 0.0, 0.0, 0.2, 0.0]), xte
+    # Off both paths, the boat reads off (10 m from path 2, 15 m from path 1).
+    assert np.isclose(xte[5], 10.0), xte
+
+
 def test_a_replanned_path_s_first_window_starts_where_the_moving_boat_already_is() -> None:
     from dialect.messages import WINDOW_NEW_PATH, PathAck, Result
     from gcs.uplink import PathUplink

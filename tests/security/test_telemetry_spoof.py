@@ -30,6 +30,18 @@ FAKE_X_M = 4200.0
 MISSION = leg_mission((0.0, 0.0), (80.0, 0.0))
 
 
+def _progress_follows_the_boat(got: list[dict]) -> None:
+    """Mission progress only ever advanced by what the boat sailed (no jump to the forged index
+    39): never backwards, and between two states by at most what twice the mission's cruise speed
+    (2 m/s) sails of its 1 m sub-waypoints in the simulated time between them, plus 10. The
+    states' spacing is the machine's (a loaded one publishes them further apart in simulated
+    time: 14 sub-waypoints between two states once), so the bound is in the boat's time."""
+    prog = [(s["t_s"], s["mission"]["current_index"]) for s in got if "mission" in s]
+    assert prog, "no state named a mission"
+    for (t0, i0), (t1, i1) in itertools.pairwise(prog):
+        assert 0 <= i1 - i0 <= 2 * 2.0 * max(t1 - t0, 0.0) / 1.0 + 10, ((t0, i0), (t1, i1))
+
+
 def _forgeries(keys=(None, OTHER_KEY), strangers: bool = True) -> list[bytes]:
     out = []
     for key in keys:
@@ -161,8 +173,7 @@ def test_forged_telemetry_acks_and_heartbeats_move_nothing_and_strangers_get_no_
     assert {s["vessel"] for s in got} == {1}
     assert max(abs(s["x_m"]) for s in got) < 500
     # Mission progress only ever advanced by what the boat sailed (no jump to the forged index 39).
-    idx = [s["mission"]["current_index"] for s in got if "mission" in s]
-    assert idx == sorted(idx) and max(b - a for a, b in itertools.pairwise(idx)) <= 10
+    _progress_follows_the_boat(got)
     # From the genuine start on, no forged HOLD or disarm ever showed.
     started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
     assert all(
@@ -192,8 +203,7 @@ def test_with_per_boat_keys_the_fleet_key_forges_nothing_of_vessel_1(tmp_path: P
     )
     assert sent > 150 and heard == 0
     assert {s["vessel"] for s in got} == {1} and max(abs(s["x_m"]) for s in got) < 500
-    idx = [s["mission"]["current_index"] for s in got if "mission" in s]
-    assert idx == sorted(idx) and max(b - a for a, b in itertools.pairwise(idx)) <= 10
+    _progress_follows_the_boat(got)
     started = next(i for i, s in enumerate(got) if s["armed"] and s["mode"] == "AUTO")
     assert all(
         s["armed"] and s["mode"] == "AUTO" for s in got[started:] if not s["mission"]["finished"]
