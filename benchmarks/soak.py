@@ -3,7 +3,7 @@ it.
 
     python benchmarks/soak.py [--vessels 1000] [--rate 5] [--batch 5] [--minutes 30]
                               [--warmup-minutes 10] [--every-s 10] [--bound-mb 1.0] [--no-files]
-    python benchmarks/soak.py --demo [--boats 12] [--speed 100] [--sim-hours 24]
+    python benchmarks/soak.py --demo [--boats 12] [--speed 30] [--sim-hours 24]
                               [--warmup-sim-hours 2]
 
 With ``--demo`` it is the demo soak instead (:mod:`soak_demo`): ``oceano demo``'s boats, radio and
@@ -150,7 +150,13 @@ def main() -> None:
     )
     demo.add_argument("--boats", type=int, default=12)
     demo.add_argument(
-        "--speed", type=float, default=100.0, help="simulated seconds per wall second"
+        "--speed",
+        type=float,
+        default=30.0,
+        help=(
+            "simulated seconds per wall second (at 100 the radio relay's wall-clock timing, a ms "
+            "of jitter a tenth of a simulated second, collides nearly every frame)"
+        ),
     )
     demo.add_argument("--sim-hours", type=float, default=24.0)
     demo.add_argument("--warmup-sim-hours", type=float, default=2.0, help="left out of the slopes")
