@@ -12,7 +12,18 @@ from .channel import REPLAN_MIN_INTERVAL_S, Channel
 from .commands import CommandError
 from .core import GcsCore
 from .mission import MissionSettings, MissionUplink, mission_type
-from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
+from .model import (
+    Action,
+    Alive,
+    CoreConfig,
+    Drive,
+    Forget,
+    Notice,
+    Publish,
+    Send,
+    Soundings,
+    Vessel,
+)
 from .paths import MAX_POSITION_M
 from .payloads import SCHEMA_LINK, SCHEMA_PATH, SCHEMA_STATE, Payloads
 from .replan import LOST_CYCLES
@@ -40,6 +51,7 @@ __all__ = [
     "Payloads",
     "Publish",
     "Send",
+    "Soundings",
     "Vessel",
     "mission_type",
 ]

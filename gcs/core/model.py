@@ -15,6 +15,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from dialect.soundings import DepthReport
 from dialect.telemetry_codec import FULL_STEPS, steps_for_sigma
 from dialect.units import BAUD
 from planner import GeoOrigin
@@ -72,7 +73,22 @@ class Notice:
     vid: int | None = None
 
 
-Action = Send | Publish | Alive | Notice | Drive | Forget
+@dataclass(frozen=True)
+class Soundings:
+    """A vessel's depth report (an OCEANO_DEPTH_CELLS frame) for the survey's live grid.
+
+    ``t_s`` is the GCS time the report's ``time_boot_ms`` maps to (the vessel's boot clock as
+    the core aligned it); ``horizontal_sigma_m`` the fused 1σ horizontal position uncertainty
+    of the vessel then (m, the larger axis), which the grid takes into each cell's THU.
+    """
+
+    vid: int
+    report: DepthReport
+    t_s: float
+    horizontal_sigma_m: float
+
+
+Action = Send | Publish | Alive | Notice | Drive | Forget | Soundings
 
 #: Defaults of :class:`CoreConfig` (frozen: one instance is shared by every configuration).
 _DEFAULT_ORIGIN = GeoOrigin(57.0525, 9.9270, 0.0)
