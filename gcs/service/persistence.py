@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 
-from ..core import Action, GcsCore
+from ..core import Action, GcsCore, Publish
 from ..errors import StoreError
 from ..records.lograte import RateLimitedLog
 
@@ -75,6 +75,13 @@ class Persistence:
                 core.dirty_channels.update(c.network for c in channels)
                 self._retry_at = now_s + RETRY_S
                 self._said.error(str(exc.__cause__ or exc), "%s; retrying every second", exc)
+
+    def ahead_of(self, actions: list[Action], now_s: float) -> None:
+        """Write-ahead: what ``actions`` publish (a boat's progress, a new path) is in the DB
+        first, so a GCS killed right after a console saw it resumes from there, not from the
+        window before (seen under load: published ``held_end`` 75, restored 61)."""
+        if self.core.dirty and any(isinstance(a, Publish) for a in actions):
+            self.tick(now_s)
 
     def forget(self, vid: int) -> None:
         """A vessel gone for the retention time: out of the DB (a failure is counted, never

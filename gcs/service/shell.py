@@ -140,6 +140,7 @@ class GcsService:
         # those notices are the fleet's news, said without -v.
         news: set[int] = set()
         actions = list(actions)
+        self.persistence.ahead_of(actions, self.clock())  # stored before it is published
         self.survey.observe(actions, self.clock())
         for a in actions:
             if isinstance(a, Send):
