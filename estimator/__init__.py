@@ -3,8 +3,9 @@
 Pure filter math on numpy arrays and dataclasses (no MAVLink, no sockets): pure
 :func:`predict`/:func:`update` functions, process models, the per-vessel
 :class:`VesselFilter`, the vectorised :class:`FleetFilter` (its step compiled with numba
-when available, numpy otherwise), consistency metrics, noise estimation, and the model of a
-stock autopilot's reported position (:mod:`estimator.autopilot`).
+when available, numpy otherwise), consistency metrics, the RTS smoother over a filter's
+recorded history (:mod:`estimator.smoother`), noise estimation, and the model of a stock
+autopilot's reported position (:mod:`estimator.autopilot`).
 """
 
 from dialect.angles import wrap_angle
@@ -21,6 +22,7 @@ from estimator.kalman import UpdateInfo, predict, update
 from estimator.measurement import COMPONENTS, REASONS, STATE, Measurement
 from estimator.models import DragModel, PaperModel, make_model
 from estimator.reorder import ReorderBuffer
+from estimator.smoother import FilterHistory, FilterRun, rts_smooth
 from estimator.vessel import H, StepInfo, VesselFilter
 
 __all__ = [
@@ -34,6 +36,8 @@ __all__ = [
     "EstimatorError",
     "EstimatorShapeError",
     "EstimatorVesselError",
+    "FilterHistory",
+    "FilterRun",
     "FleetFilter",
     "FleetStepResult",
     "H",
@@ -49,6 +53,7 @@ __all__ = [
     "autopilot_config",
     "make_model",
     "predict",
+    "rts_smooth",
     "update",
     "wrap_angle",
 ]

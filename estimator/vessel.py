@@ -7,6 +7,10 @@ timestamp sets the step ``ts``. Policy for time (documented choice): a sample wh
 and is dropped and counted; put a :class:`~estimator.reorder.ReorderBuffer` in front
 to re-order within a short window instead. A lost frame (``Measurement.lost``) advances
 the prediction to its time and masks all eight components.
+
+With ``history=`` (a :class:`~estimator.smoother.FilterHistory`) every accepted step's prior,
+posterior and transition is recorded, for the RTS smoother after the run
+(:mod:`estimator.smoother`); without it nothing is kept.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from estimator.measurement import (
     prepare,
 )
 from estimator.models import make_model
+from estimator.smoother import FilterHistory
 
 #: Measurement matrix ``[I₈ | 0]``: each component observes the state entry of the same index.
 #: The same object as :data:`estimator.kalman.H_SELECT`, so :func:`update` indexes with it.
@@ -74,6 +79,8 @@ class VesselFilter:
         Time of ``x0``.
     gain : {"subset", "paper"}
         Masked-gain variant, see :func:`estimator.kalman.update`.
+    history : FilterHistory, optional
+        Records every accepted step (initialisation included) for smoothing.
     """
 
     def __init__(
@@ -84,8 +91,10 @@ class VesselFilter:
         t0_s: float | None = None,
         *,
         gain: str = "subset",
+        history: FilterHistory | None = None,
     ) -> None:
         self.config = config or EstimatorConfig()
+        self.history = history
         self.model = make_model(self.config.model)
         self.gate_threshold = self.config.gate_threshold
         self.gain = gain
@@ -100,6 +109,8 @@ class VesselFilter:
                 else np.diag(np.asarray(self.config.init.sigma) ** 2)
             )
             self.t_s = float(t0_s) if t0_s is not None else 0.0
+            if history is not None:
+                history.start(self.t_s, self.x, self.P)
         self._transitions: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._masked = np.zeros(len(REASONS), dtype=np.int64)
         self._samples = dict.fromkeys(_SAMPLE_COUNTERS, 0)
@@ -139,6 +150,8 @@ class VesselFilter:
             self.P = np.diag(pd0[:, 0])
             self.t_s = m.t_s
             self._samples["updates"] += 1
+            if self.history is not None:
+                self.history.start(m.t_s, self.x, self.P)
             return StepInfo(True, np.zeros(8, bool), np.zeros(8, np.int8))
         dt = m.t_s - self.t_s
         if not dt > 0.0:
@@ -146,6 +159,7 @@ class VesselFilter:
             return StepInfo(False, np.zeros(8, bool), np.zeros(8, np.int8))
         F, Q = self._transition(dt)
         x, P = predict(self.x, self.P, F, Q)
+        x_prior, P_prior = x, P
         prep = prepare(
             zT,
             vT,
@@ -162,6 +176,8 @@ class VesselFilter:
         x, P, info = update(x, P, prep.z[:, 0], R, H, mask, angular=_ANGULAR, gain=self.gain)
         x[6] = wrap_angle(x[6])
         self.x, self.P, self.t_s = x, P, m.t_s
+        if self.history is not None:
+            self.history.append(m.t_s, F, Q, x_prior, P_prior, x, P)
         reason = prep.reason[:, 0]
         self._masked += np.bincount(reason, minlength=len(REASONS) + 1)[1:]
         self._samples["updates"] += 1
