@@ -8,6 +8,14 @@ ids 1..N) or the ``--vessels`` listed, waiting on the water just outside the are
 the time to finish. Prints per-boat length and time and the makespan (and the equal split's);
 ``--out DIR`` writes ``boat_<id>.geojson`` per boat and ``lines.csv``; ``--plot`` a PNG.
 Exit status 1 with the planner's message on a bad file or an infeasible plan.
+
+``--merge BOAT_LOG... --tlog FILE.tlog --out DIR`` (after recovery; :mod:`gcs.survey.merge`): the
+final grid from the boats' sounding logs, each sounding re-georeferenced with the GCS's fused
+track from its tlog, smoothed forward and backward; writes ``DIR/bathymetry.tif`` and
+``DIR/merge.json``. ``--db STATE_DB`` checks the logs' origin against the GCS's and names its
+surveys; ``--live FILE.tif`` reports where the final grid disagrees with a live grid; ``--cell``
+sets the lattice's cell size; ``--config`` is the run's gcs.toml (as for ``oceano replay``).
+Exit status 1 naming the file on a bad log, tlog or grid.
 """
 
 from __future__ import annotations
@@ -86,8 +94,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--geofence", metavar="FILE", help="GeoJSON water polygon the boats must stay in"
     )
     parser.add_argument(
-        "--out", metavar="DIR", help="write boat_<id>.geojson per boat and lines.csv here"
+        "--out",
+        metavar="DIR",
+        help="write boat_<id>.geojson per boat and lines.csv here (with --merge: bathymetry.tif "
+        "and merge.json)",
     )
+    merge = parser.add_argument_group("after recovery (--merge)")
+    merge.add_argument(
+        "--merge",
+        nargs="+",
+        metavar="BOAT_LOG",
+        help="instead of planning: the final grid from these sounding logs, re-georeferenced "
+        "with the smoothed fused track of --tlog (needs --out)",
+    )
+    merge.add_argument(
+        "--tlog", metavar="FILE", help="the GCS's tlog (or a rotated log's index, base or folder)"
+    )
+    merge.add_argument(
+        "--db", metavar="STATE_DB", help="the GCS's state DB: its origin and surveys (optional)"
+    )
+    merge.add_argument(
+        "--live", metavar="FILE.tif", help="a live grid GeoTIFF to compare the final grid with"
+    )
+    merge.add_argument(
+        "--cell",
+        type=float,
+        default=None,
+        metavar="M",
+        help="cell size of the final grid, m (default the survey lattice's, 5)",
+    )
+    merge.add_argument("--config", metavar="GCS_TOML", help="the run's gcs.toml (for the replay)")
     parser.add_argument(
         "--plot", metavar="FILE.png", help="plot the area, lines, swaths and routes"
     )
@@ -103,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.report:
         return _report(args)
+    if args.merge:
+        return _merge(args)
     if not args.area:
         print("oceano survey: give AREA (or --report STATE_DB)", file=sys.stderr)
         return 2
@@ -148,6 +186,86 @@ def run(args: argparse.Namespace) -> int:
         _plot(area, water, plan, args.plot)
         print(f"plot: {args.plot}")
     return 0
+
+
+def _merge(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from dialect.soundings import DEFAULT_CELL_M
+    from gcs.config import ConfigError, load_config
+    from gcs.errors import StoreError
+    from gcs.survey.merge import MergeError, merge
+
+    if not args.tlog or not args.out:
+        print(
+            "oceano survey --merge: give --tlog FILE (the fused track; the state DB keeps no "
+            "track) and --out DIR",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        config = None
+        if args.config:
+            from gcs.service.shell import core_config
+
+            config = core_config(load_config(args.config))
+        origin: tuple[float, float] | None = None
+        surveys: list[str] = []
+        if args.db:
+            origin, surveys = _db_facts(args.db)
+        fig = merge(
+            args.merge,
+            args.tlog,
+            args.out,
+            config=config,
+            cell_m=args.cell or DEFAULT_CELL_M,
+            live=args.live,
+            gcs_origin=origin,
+            surveys=surveys,
+        )
+    except (MergeError, StoreError, ConfigError) as exc:
+        print(f"oceano survey: {exc}", file=sys.stderr)
+        return 1
+    g = fig["grid"]
+    print(
+        f"final grid: {g['cells']} cells of {fig['cell_m']:g} m from {g['soundings']} soundings, "
+        f"depth {g['depth_m']['min']:.2f}–{g['depth_m']['max']:.2f} m, least depth "
+        f"{g['least_depth_m']:.2f} m, u95 rms {g['u95_m']['rms']} m"
+    )
+    for log in fig["logs"]:
+        print(
+            f"  {Path(log['file']).name}: vessel {log['sysid']}, {log['placed']} of "
+            f"{log['soundings']} soundings placed, moved {log['shift_m']['mean']} m on average "
+            f"(p95 {log['shift_m']['p95']} m), horizontal 1σ {log['horizontal_sigma_m']['mean']} m"
+        )
+    if "live" in fig:
+        lv = fig["live"]
+        print(
+            f"  against the live grid {lv['file']}: {lv['cells_compared']} cells, rms "
+            f"{lv['rms_m']} m, {lv['beyond_2x_u95']} beyond 2× their combined u95"
+        )
+    print(f"wrote {g['file']} and {Path(args.out) / 'merge.json'}")
+    return 0
+
+
+def _db_facts(path: str) -> tuple[tuple[float, float] | None, list[str]]:
+    """The GCS's origin (from its networks' records) and its survey ids, from a state DB."""
+    from pathlib import Path
+
+    from gcs.errors import StoreError
+    from gcs.records.store import Store
+
+    if not Path(path).is_file():
+        raise StoreError(f"{path}: no such state DB")
+    store = Store(path)
+    try:
+        origins = {c.origin for c in store.channels() if c.origin is not None}
+        surveys = sorted(store.surveys())
+    finally:
+        store.close()
+    if len(origins) > 1:
+        raise StoreError(f"{path}: the networks hold different origins {sorted(origins)}")
+    return (origins.pop() if origins else None), surveys
 
 
 def _report(args: argparse.Namespace) -> int:

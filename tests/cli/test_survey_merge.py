@@ -1,0 +1,126 @@
+"""``oceano survey --merge``: the final grid from files the test writes, end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import rasterio
+from pyproj import CRS
+
+from gcs.cli import main
+from gcs.records.store import Store
+from tests.survey.synthetic import soundings, write_log, write_tlog
+
+
+def _seabed(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return 8.0 + 0.02 * (x - 100.0) + 0.01 * y  # a gentle slope, m positive down
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("merge")
+    tlog = write_tlog(d / "gcs.tlog", (1, 2), seconds=60.0)
+    t = np.arange(2.0, 58.0, 0.1)
+    logs = [
+        write_log(d / "boat1.snd", soundings(t, 1, (1.5, 0.0), _seabed), sysid=1),
+        write_log(d / "boat2.snd", soundings(t, 2, depth_fn=_seabed), sysid=2),
+    ]
+    return d, tlog, logs, t
+
+
+def _merge(capsys, *args) -> tuple[int, str, str]:
+    code = main(["survey", "--merge", *map(str, args)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_end_to_end_writes_a_geotiff_that_reads_back(run, capsys) -> None:
+    d, tlog, logs, t = run
+    code, out, err = _merge(capsys, *logs, "--tlog", tlog, "--out", d / "out")
+    assert code == 0, err
+    assert "final grid:" in out and "boat1.snd: vessel 1" in out
+    tif, js = d / "out" / "bathymetry.tif", d / "out" / "merge.json"
+    assert tif.is_file() and js.is_file()
+    fig = json.loads(js.read_text())
+    with rasterio.open(tif) as src:
+        assert src.count == 3 and src.descriptions == ("depth", "u95", "hits")
+        crs = CRS.from_wkt(src.crs.to_wkt())
+        assert crs == CRS.from_proj4(
+            "+proj=ortho +lat_0=57.0525 +lon_0=9.927 +ellps=WGS84 +units=m"
+        )
+        assert crs.coordinate_operation.method_name == "Orthographic"
+        assert src.res == (5.0, 5.0)
+        depth, u95, hits = src.read(1), src.read(2), src.read(3)
+        assert hits.sum() == 2 * t.size * 9 == fig["grid"]["soundings"]
+        rows, cols = np.nonzero(hits >= 20)
+        xs, ys = rasterio.transform.xy(src.transform, rows, cols)
+    # each well-hit cell's depth is the seabed at the cell's centre (the slope's mean over a
+    # cell is its centre value), within the fused track's ~0.1 m over a 2 % slope and the cell's
+    # uneven cover
+    err_m = depth[rows, cols] - _seabed(np.asarray(xs), np.asarray(ys))
+    assert rows.size > 50
+    assert np.max(np.abs(err_m)) < 0.05, np.max(np.abs(err_m))
+    assert np.all(u95[rows, cols] > 0) and np.all(u95[rows, cols] < 0.1)
+    assert np.isnan(depth[hits == 0]).all()
+    assert fig["logs"][0]["mean_shift_xy_m"][0] == pytest.approx(-1.5, abs=0.15)
+
+
+def test_live_grid_disagreement_is_reported(run, capsys) -> None:
+    d, tlog, logs, _ = run
+    assert _merge(capsys, *logs, "--tlog", tlog, "--out", d / "a")[0] == 0
+    live = d / "live.tif"
+    with rasterio.open(d / "a" / "bathymetry.tif") as src:
+        profile = src.profile
+        bands = src.read()
+    r, c = np.nonzero(bands[2] > 0)
+    bands[0, r[:3], c[:3]] += 1.0  # three cells 1 m off
+    with rasterio.open(live, "w", **profile) as dst:
+        dst.write(bands)
+    code, out, err = _merge(capsys, *logs, "--tlog", tlog, "--out", d / "b", "--live", live)
+    assert code == 0, err
+    lv = json.loads((d / "b" / "merge.json").read_text())["live"]
+    n = int((bands[2] > 0).sum())
+    assert lv["cells_compared"] == n
+    assert lv["beyond_2x_u95"] == 3
+    assert lv["rms_m"] == pytest.approx(np.sqrt(3.0 / n), rel=1e-4)
+    assert sorted(w["diff_m"] for w in lv["worst"]) == [-1.0, -1.0, -1.0]
+    assert "3 beyond 2× their combined u95" in out
+
+
+def test_a_state_db_without_networks_is_accepted(run, capsys, tmp_path) -> None:
+    _, tlog, logs, _ = run
+    db = tmp_path / "gcs.db"
+    Store(db).close()
+    code, _, err = _merge(capsys, *logs, "--tlog", tlog, "--db", db, "--out", tmp_path / "o")
+    assert code == 0, err
+    code, _, err = _merge(
+        capsys, *logs, "--tlog", tlog, "--db", tmp_path / "no.db", "--out", tmp_path / "o"
+    )
+    assert code == 1 and "no.db: no such state DB" in err
+
+
+@pytest.mark.parametrize("bad", ["truncated", "magic", "outside"])
+def test_bad_inputs_exit_1_naming_the_file(run, capsys, tmp_path, bad) -> None:
+    _, tlog, logs, _ = run
+    p = tmp_path / f"{bad}.snd"
+    if bad == "truncated":
+        p.write_bytes(logs[0].read_bytes()[:-7])
+        why = "truncated"
+    elif bad == "magic":
+        p.write_bytes(b"NOTSND1\n" + logs[0].read_bytes()[8:])
+        why = "not a sounding log"
+    else:
+        write_log(p, soundings(np.arange(500.0, 510.0, 0.5), 1))
+        why = "outside vessel 1's fused track"
+    code, _, err = _merge(capsys, logs[1], p, "--tlog", tlog, "--out", tmp_path / "o")
+    assert code == 1
+    assert f"{bad}.snd" in err and why in err
+    assert not (tmp_path / "o" / "bathymetry.tif").exists()
+
+
+def test_merge_needs_a_tlog_and_an_out_dir(run, capsys) -> None:
+    _, _, logs, _ = run
+    code, _, err = _merge(capsys, *logs)
+    assert code == 2 and "--tlog" in err

@@ -1,0 +1,115 @@
+"""Synthetic inputs of the merge tests: a boat's track, its tlog and its sounding log, written
+here in the documented formats (not by the simulator's or the GCS's writers)."""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import numpy as np
+
+from dialect import messages as dm
+from dialect.stream import Encoder
+from gcs.records.tlog import TlogWriter
+
+MAGIC = b"OCNSND1\n"
+RECORD = np.dtype(
+    [
+        ("t_ms", "<u4"),
+        ("beam", "<u2"),
+        ("range_m", "<f4"),
+        ("angle_rad", "<f4"),
+        ("x_m", "<f4"),
+        ("y_m", "<f4"),
+        ("heading_rad", "<f4"),
+        ("depth_m", "<f4"),
+        ("temp_c", "<f4"),
+    ]
+)
+ORIGIN = {"lat_deg": 57.0525, "lon_deg": 9.927, "alt_m": 0.0}
+T0_MS = 1_000_000  # the boat's boot clock at the first sample
+
+
+def write_log(
+    path: Path, records: np.ndarray, sysid: int = 1, origin: dict | None = None, draft_m=0.3
+) -> Path:
+    meta = {
+        "sysid": sysid,
+        "origin": origin or ORIGIN,
+        "sonar": {"kind": "multibeam", "beams": 9},
+        "draft_m": draft_m,
+    }
+    head = json.dumps(meta).encode()
+    path.write_bytes(MAGIC + struct.pack("<I", len(head)) + head + records.astype(RECORD).tobytes())
+    return path
+
+
+def truth(t_s: np.ndarray, y0_m: float = 0.0, heading_rad: float = 0.3, speed_mps: float = 2.0):
+    """A boat on a straight line (x, y, vx, vy, heading) at times ``t_s`` from its first sample."""
+    c, s = np.cos(heading_rad), np.sin(heading_rad)
+    x = 100.0 + speed_mps * c * t_s
+    y = y0_m + speed_mps * s * t_s
+    return x, y, np.full_like(t_s, speed_mps * c), np.full_like(t_s, speed_mps * s), heading_rad
+
+
+def write_tlog(path: Path, sysids=(1,), seconds: float = 60.0, seed: int = 4) -> Path:
+    """5 Hz telemetry of each boat (boat k on the line y0 = 40 k) with GNSS noise 0.5 m."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds * 5)
+    t = np.arange(n) * 0.2
+    with TlogWriter(path) as tlog:
+        encs = {sid: Encoder(sid, 1) for sid in sysids}
+        batches = {}
+        for sid in sysids:
+            x, y, vx, vy, h = truth(t, 40.0 * (sid - 1))
+            vals = (
+                x + rng.normal(0, 0.5, n),
+                y + rng.normal(0, 0.5, n),
+                vx + rng.normal(0, 0.05, n),
+                vy + rng.normal(0, 0.05, n),
+                rng.normal(0, 0.05, n),
+                rng.normal(0, 0.05, n),
+                h + rng.normal(0, 0.02, n),
+                rng.normal(0, 0.005, n),
+            )
+            batches[sid] = [
+                dm.VesselSample.from_values(
+                    T0_MS + 200 * k, [float(v[k]) for v in vals], dm.Valid.ALL
+                )
+                for k in range(n)
+            ]
+        for k in range(0, n, 5):
+            for sid in sysids:
+                frame = encs[sid].encode(dm.SampleBatch(tuple(batches[sid][k : k + 5])))
+                tlog.write(1.7e9 + t[k], frame)
+    return path
+
+
+def soundings(
+    t_s: np.ndarray, sysid: int = 1, offset_xy=(0.0, 0.0), depth_fn=None, beams: int = 9
+) -> np.ndarray:
+    """A multibeam's soundings along :func:`truth`'s line: ``beams`` beams over ±60°, the boat's
+    own position off the truth by ``offset_xy``; depth ``depth_fn(x, y)`` (default 10 m flat)."""
+    angles = np.linspace(-np.pi / 3, np.pi / 3, beams)
+    tt = np.repeat(t_s, beams)
+    ang = np.tile(angles, t_s.size)
+    x, y, _, _, h = truth(tt, 40.0 * (sysid - 1))
+    draft = 0.3
+    # the sea floor under each beam (true position of the footprint)
+    rng_guess = (10.0 - draft) / np.cos(ang)
+    across = rng_guess * np.sin(ang)
+    fx, fy = x + across * np.sin(h), y - across * np.cos(h)
+    depth = np.full(tt.shape, 10.0) if depth_fn is None else depth_fn(fx, fy)
+    rng_m = (depth - draft) / np.cos(ang)
+    rec = np.zeros(tt.size, RECORD)
+    rec["t_ms"] = np.round(T0_MS + tt * 1e3)
+    rec["beam"] = np.tile(np.arange(beams), t_s.size)
+    rec["range_m"] = rng_m
+    rec["angle_rad"] = ang
+    rec["x_m"] = x + offset_xy[0]
+    rec["y_m"] = y + offset_xy[1]
+    rec["heading_rad"] = h
+    rec["depth_m"] = rng_m * np.cos(ang) + draft
+    rec["temp_c"] = 12.0
+    return rec
