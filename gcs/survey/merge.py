@@ -434,9 +434,9 @@ def local_crs(origin: tuple[float, float, float]) -> Any:
 def write_geotiff(path: str | Path, grid: GridArrays, origin: tuple[float, float, float]) -> None:
     """``bathymetry.tif``: float32 bands depth (m, positive down), u95 (m), hits; north up; the
     CRS :func:`local_crs`; NaN where no data."""
-    import rasterio  # type: ignore[import-untyped]
+    import rasterio
     from affine import Affine
-    from rasterio.crs import CRS as RioCRS  # type: ignore[import-untyped]
+    from rasterio.crs import CRS as RioCRS
 
     c = grid.cell_m
     ny, nx = grid.depth_m.shape
@@ -473,8 +473,8 @@ def compare_live(
     present): the RMS and mean difference (final - live, m) over the cells both have, and the
     cells whose difference is beyond twice their combined u95 (the ``worst`` largest listed)."""
     import rasterio
-    import rasterio.errors  # type: ignore[import-untyped]
-    import rasterio.transform  # type: ignore[import-untyped]
+    import rasterio.errors
+    import rasterio.transform
     from pyproj import CRS, Transformer
 
     c = grid.cell_m
