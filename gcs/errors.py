@@ -19,6 +19,9 @@ Each class is also the built-in it resembles, so a caller may catch either::
     │   └── StandardTimeout(TimeoutError)
     ├── DemoError(RuntimeError)          a demo process failed to start or died
     ├── SurveyError(ValueError)          a fleet survey that cannot be planned or restored
+    │   └── GridError                    a bathymetry grid input refused (an S-44 order, a lattice)
+    │       └── GridRecordError          a survey's grid record that is not valid (corrupt, too big)
+    ├── ExportError(OSError)             a chart file (GeoTIFF, netCDF, PNG) that cannot be written
     ├── AdoptError(ValueError)           a path from the bus a standby cannot take as a mission
     └── BusError                         the Zenoh side
         ├── BusConfigError(ValueError)
@@ -124,6 +127,21 @@ class DemoError(GcsError, RuntimeError):
 
 class SurveyError(GcsError, ValueError):
     """A fleet survey that cannot be planned, reallocated or restored from its record."""
+
+
+class GridError(SurveyError):
+    """A bathymetry grid's input refused: an unknown S-44 order, a cell size or area out of range,
+    a lattice other than the grid's; names the value and what is allowed."""
+
+
+class GridRecordError(GridError):
+    """A survey's live-grid record that is not valid (bad base64, a wrong length, an index out of
+    the area, a value not finite): names the survey and the field. A :class:`SurveyError`, so the
+    shell counts it with the other records it cannot restore."""
+
+
+class ExportError(GcsError, OSError):
+    """A chart file (GeoTIFF, netCDF, report PNG) that cannot be written; names the path."""
 
 
 class AdoptError(GcsError, ValueError):

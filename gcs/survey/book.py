@@ -15,6 +15,18 @@ excluded) and from that each line's state:
 joined) gives what is left, whole pending lines and the holidays of partial ones, to the boats
 named, by the planner's makespan allocation; nothing done is sailed again. Nothing here does
 I/O or reads a clock: the caller feeds positions and says when to update.
+
+**With soundings** (:meth:`SurveyBook.add_soundings`: the boats' cell summaries, into the
+survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for full coverage
+(Exclusive, Special, 1a), the data decide instead of the track: a line's state comes from the
+grid cells whose centres lie in its cell, ``covered`` being their compliant share, ``done`` when
+no more than :data:`DONE_HOLIDAY_FRACTION` of them lack compliant data, and its holidays the
+stretches along it (cells merged when less than two cells apart) of cells without compliant
+data: :meth:`remaining` re-queues them as sub-lines along the survey's own line direction, which
+is the infill :meth:`allocate` gives the boats by the same makespan allocation. Coverage is the
+grid's compliant share, holidays its holiday polygons, and the survey is complete once that share
+reaches ``target_coverage`` (or nothing a boat can reach is left). A survey without a sounding
+(stock boats without a sonar) keeps the track-based coverage above.
 """
 
 from __future__ import annotations
@@ -31,7 +43,9 @@ from planner.survey_alloc import Boat, allocate
 from planner.survey_area import MIN_LINE_M, Region, SurveyLines, run_out_m
 from planner.survey_cover import cross_track_stats, line_cells, line_coverage, swath_footprint
 
-from ..errors import SurveyError
+from ..errors import GridError, SurveyError
+from .grid import LiveGrid
+from .s44 import s44_order
 
 LINE_STATES = ("pending", "running", "partial", "done")
 #: Sub-lines re-queued keep this clearance from the shore and exclusion zones (half the planner's
@@ -101,6 +115,8 @@ class SurveyBook:
         water: Region,
         lines: SurveyLines,
         limits: VehicleLimits = VehicleLimits(),
+        order: str = "1a",
+        target_coverage: float = 0.99,
     ) -> None:
         if not survey_id or len(survey_id) > 64 or any(c in survey_id for c in "/*$?#"):
             raise SurveyError(f"survey id {survey_id!r}: 1..64 characters, none of '/*$?#'")
@@ -121,7 +137,14 @@ class SurveyBook:
         self.position: dict[int, tuple[float, float]] = {}
         self.boats: set[int] = set()  # the boats that have lines now
         self.reallocations = 0
-        self.stats = {"positions": 0, "refused_positions": 0, "updates": 0}
+        self.stats = {"positions": 0, "refused_positions": 0, "updates": 0, "refused_cells": 0}
+        self.order = s44_order(order).name
+        if not (isinstance(target_coverage, (int, float)) and 0.0 < float(target_coverage) <= 1.0):
+            raise SurveyError(f"survey target_coverage = {target_coverage!r}: expected (0, 1]")
+        self.target_coverage = float(target_coverage)
+        #: The live bathymetry grid, made on the first soundings (their lattice's cell size).
+        self.grid: LiveGrid | None = None
+        self._grid_cells: list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
     # ------------------------------------------------------------- allocation
     def remaining(self) -> SurveyLines | None:
@@ -262,8 +285,96 @@ class SurveyBook:
             return
         track.append((float(x_m), float(y_m)))
 
+    def add_soundings(self, report, horizontal_sigma_m: float) -> int:
+        """A vessel's :class:`~dialect.soundings.DepthReport` for the grid, sent when its fused
+        horizontal 1σ was ``horizontal_sigma_m`` (m); how many cells were queued (the others are
+        counted: another lattice than the grid's, out of the area, not valid)."""
+        if self.grid is None:
+            try:
+                self.grid = LiveGrid(report.cell_m, self.order, self.area)
+            except GridError:
+                self.stats["refused_cells"] += len(report.cells)
+                return 0
+        n = self.grid.add(report.cells, horizontal_sigma_m, report.cell_m)
+        self.stats["refused_cells"] += len(report.cells) - n
+        return n
+
+    @property
+    def by_data(self) -> bool:
+        """Whether the grid decides coverage: it has data and the order asks for full coverage."""
+        return self.grid is not None and self.grid.order.full_coverage and self.grid.with_data > 0
+
+    def _line_cells_of_grid(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Each line's grid cells (centre inside its cell): ``i``, ``j`` and the distance of the
+        centre along the line from its start, m."""
+        if self._grid_cells is None:
+            assert self.grid is not None
+            c = self.grid.cell_m
+            out = []
+            for (a, b), cell in zip(self.lines.xy_m, self._cells):
+                if cell.is_empty:
+                    out.append((np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0)))
+                    continue
+                x0, y0, x1, y1 = cell.bounds
+                ii = np.arange(math.floor(x0 / c), math.floor(x1 / c) + 1)
+                jj = np.arange(math.floor(y0 / c), math.floor(y1 / c) + 1)
+                gi, gj = (g.ravel() for g in np.meshgrid(ii, jj))
+                x, y = (gi + 0.5) * c, (gj + 0.5) * c
+                inside = shapely.contains_xy(cell, x, y)
+                u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
+                s = (x[inside] - a[0]) * u[0] + (y[inside] - a[1]) * u[1]
+                out.append((gi[inside].astype(np.int64), gj[inside].astype(np.int64), s))
+            self._grid_cells = out
+        return self._grid_cells
+
+    def _states_from_grid(self) -> list[str]:
+        """Every line's state from the grid's compliant cells; the ids of those that changed."""
+        assert self.grid is not None
+        cells = self._line_cells_of_grid()
+        n = [len(ci) for ci, _, _ in cells]
+        ok_all = self.grid.ok_at(
+            np.concatenate([ci for ci, _, _ in cells]), np.concatenate([cj for _, cj, _ in cells])
+        )
+        c = self.grid.cell_m
+        changed = []
+        for i, (lid, (_, _, s), ok) in enumerate(
+            zip(self.lines.ids, cells, np.split(ok_all, np.cumsum(n)[:-1]))
+        ):
+            ln = self.book[lid]
+            before = (ln.state, round(ln.covered, 4), ln.holidays_m)
+            bad = ~ok
+            length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
+            if not len(ok) or bad.sum() <= DONE_HOLIDAY_FRACTION * len(ok):
+                ln.state, ln.covered, ln.holidays_m = (
+                    "done",
+                    1.0 if not len(ok) else float(ok.mean()),
+                    (),
+                )
+            else:
+                ln.covered = float(ok.mean())
+                sb = np.sort(s[bad])
+                cut = np.flatnonzero(np.diff(sb) > 2.0 * c)
+                starts, ends = sb[np.r_[0, cut + 1]], sb[np.r_[cut, len(sb) - 1]]
+                ln.holidays_m = tuple(
+                    (max(0.0, float(a) - 0.5 * c), min(length, float(b) + 0.5 * c))
+                    for a, b in zip(starts, ends)
+                )
+                here = self.position.get(ln.vessel) if ln.vessel is not None else None
+                cell = self._cells[i]
+                if here is not None and cell.buffer(1.0).contains(shapely.Point(here)):
+                    ln.state = "running"
+                else:
+                    ln.state = "partial" if ln.covered > 0.01 else "pending"
+            if ln.vessel is not None and ln.vessel in self.tracks:
+                tr = np.asarray(self.tracks[ln.vessel], float)
+                ln.cross_track = cross_track_stats(ln.xy_m, tr, 0.5 * self.lines.spacing_m)
+            if (ln.state, round(ln.covered, 4), ln.holidays_m) != before:
+                changed.append(lid)
+        return changed
+
     def update(self) -> list[str]:
-        """Extend the footprint with the new track, update the lines it touches; their ids."""
+        """Extend the footprint with the new track, update the lines it touches (every line from
+        the grid, when the grid decides); their ids."""
         self.stats["updates"] += 1
         pieces = []
         for vid, track in self.tracks.items():
@@ -279,6 +390,9 @@ class SurveyBook:
                     )
                 )
             self._fresh[vid] = max(len(track) - 1, 0)
+        if self.grid is not None:
+            self.grid.flush()
+        by_data = self.by_data
         touched: set[int] = set()
         if pieces:
             new = shapely.union_all(pieces)
@@ -286,6 +400,8 @@ class SurveyBook:
                 self.footprint = self.footprint.union(new)
                 hits = shapely.intersects(np.array(self._cells, dtype=object), new)
                 touched = set(np.flatnonzero(hits).tolist())
+        if by_data:
+            return self._states_from_grid()
         for lid, ln in self.book.items():  # running follows the boats even without new coverage
             if ln.state != "done" and ln.vessel is not None and ln.vessel in self.position:
                 touched.add(self._index[lid])
@@ -320,7 +436,11 @@ class SurveyBook:
 
     # ------------------------------------------------------------- figures
     def coverage(self) -> float:
-        """Fraction of the area inside the footprint (0..1)."""
+        """Fraction of the area inside the footprint (0..1); with the grid deciding, its
+        compliant share of the area's cells."""
+        if self.by_data:
+            assert self.grid is not None
+            return self.grid.compliant_share()
         return float(self.area.intersection(self.footprint).area / self.area.area)
 
     def counts(self) -> dict[str, int]:
@@ -336,12 +456,23 @@ class SurveyBook:
         report; the unsailed end of a line its owner is still on is no holiday yet)."""
         if all(ln.state == "done" for ln in self.book.values()):
             return True
+        if self.by_data and self.coverage() >= self.target_coverage:
+            return True
         return (
             not any(ln.state == "running" for ln in self.book.values()) and self.remaining() is None
         )
 
     def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
-        """Uncovered parts of the area larger than ``min_m2``."""
+        """Uncovered parts of the area larger than ``min_m2`` (with the grid deciding: its
+        holidays, groups of area cells without compliant data)."""
+        if self.by_data:
+            assert self.grid is not None
+            # a 4-connected group of cells is one polygon
+            return [
+                h.polygon
+                for h in self.grid.holidays()
+                if h.area_m2 > min_m2 and isinstance(h.polygon, Polygon)
+            ]
         gap = self.area.difference(self.footprint)
         return [
             g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_m2

@@ -10,6 +10,16 @@ core's own ``assign_path`` and ``start``, so they are checked like any operator 
 
 It returns what to publish as ``(survey id, kind, payload)`` with kind ``plan``, ``lines`` or
 ``coverage``, and marks itself ``dirty`` when its durable record changed (:mod:`gcs.records.store`).
+
+Soundings (the core's :class:`~gcs.core.model.Soundings` actions) go into the live grid of every
+survey the vessel sails (:meth:`SurveyBook.add_soundings`); each tick then puts the grid's changed
+tiles (kind ``grid/<ti>_<tj>``, :mod:`gcs.survey.tiles`) and its summary (kind ``bathymetry``).
+Infill: once the grid decides coverage (:attr:`SurveyBook.by_data`), the holidays are what is
+left to sail, so the ``auto`` policy shares them out as it shares a lost boat's lines: when a boat
+has been at the end of its route for :attr:`DeskConfig.infill_settle_s` (the last cells it passed
+are still on their way) while work is left, until the target coverage is reached. The operator's
+``{"verb": "survey", "action": "infill", "id": ...}`` does the same at once; ``action: "grid"``
+asks for full tiles at the next put.
 """
 
 from __future__ import annotations
@@ -19,10 +29,12 @@ from dataclasses import dataclass
 
 from dialect.units import enu_from_compass_deg
 
-from ..core import Alive, CommandError, Publish
+from ..core import Alive, CommandError, Publish, Soundings
 from ..errors import OperatorFileError, SurveyError
 from .book import SurveyBook
 from .record import coverage_payload, lines_payload, plan_payload
+from .s44 import ORDERS
+from .tiles import TileFeed, bathymetry_payload
 
 POLICIES = ("auto", "manual")
 #: After a reallocation that could not be planned, the next try waits this long (s).
@@ -40,8 +52,22 @@ class DeskConfig:
     #: A boat's lines go to the others once it has been lost this long (s): a boat behind a lossy
     #: link is lost and found again within seconds, and reallocating each time churns every route.
     reallocate_after_s: float = 10.0
+    #: The S-44 order a survey's grid is judged against (a start's ``order`` overrides it).
+    order: str = "1a"
+    #: Compliant share of the area's cells at which a survey with data is complete (0..1].
+    target_coverage: float = 0.99
+    #: A boat at the end of its route gets infill once it has been there this long (s).
+    infill_settle_s: float = 10.0
 
     def __post_init__(self) -> None:
+        if self.order not in ORDERS:
+            raise SurveyError(f"survey order {self.order!r}: expected one of {tuple(ORDERS)}")
+        if not (math.isfinite(self.target_coverage) and 0 < self.target_coverage <= 1):
+            raise SurveyError(f"survey target_coverage = {self.target_coverage!r}: expected (0, 1]")
+        if not (math.isfinite(self.infill_settle_s) and 0 <= self.infill_settle_s <= 3600):
+            raise SurveyError(
+                f"survey infill_settle_s = {self.infill_settle_s!r}: expected 0..3600 s"
+            )
         if self.policy not in POLICIES:
             raise SurveyError(f"survey policy {self.policy!r}: expected one of {POLICIES}")
         if not (math.isfinite(self.update_period_s) and 0.1 <= self.update_period_s <= 600):
@@ -74,6 +100,8 @@ class SurveyDesk:
         self._retry_at: dict[
             str, float
         ] = {}  # survey -> no reallocation before (s): after a failure
+        self._feeds: dict[str, TileFeed] = {}  # survey -> what its grid has put on the bus
+        self._finished_at: dict[int, float] = {}  # vessel -> when its route was first seen ended
 
     # ------------------------------------------------------------ commands
     def command(self, args: dict, now_s: float) -> tuple[dict, list]:
@@ -97,6 +125,11 @@ class SurveyDesk:
             boats = sorted(vids) if vids else sorted(book.boats - set(self.lost))
             actions = self._reallocate(book, boats, now_s)
             return self.status(book), actions
+        if action == "infill":
+            return self._infill(book, args, now_s)
+        if action == "grid":
+            self._feeds.setdefault(sid, TileFeed()).full_due = True
+            return self.status(book), []
         # stop: every boat of the survey holds station; the record stays (start again to resume)
         actions = []
         for vid in sorted(book.boats):
@@ -152,7 +185,15 @@ class SurveyDesk:
                     limits=self.core.config.limits,
                     heading_rad=None if heading is None else enu_from_compass_deg(heading),
                 )
-            book = SurveyBook(sid, area.area, area.water, lines, self.core.config.limits)
+            book = SurveyBook(
+                sid,
+                area.area,
+                area.water,
+                lines,
+                self.core.config.limits,
+                order=args.get("order", self.config.order),
+                target_coverage=self.config.target_coverage,
+            )
         except FileRefusedError as exc:
             raise OperatorFileError(
                 f"survey: {exc}", "survey", "area" if exc.what == "area" else "lines"
@@ -163,6 +204,31 @@ class SurveyDesk:
         self.surveys[sid] = book
         self._out.append((sid, "plan", plan_payload(book)))
         return self.status(book), actions
+
+    def _infill(self, book: SurveyBook, args: dict, now_s: float) -> tuple[dict, list]:
+        """Give the grid's holidays (what is left) to the survey's boats, or the ones named."""
+        sid = book.survey_id
+        book.update()
+        if not book.by_data:
+            raise CommandError(
+                f"survey: {sid!r} has no soundings of an order that needs full coverage "
+                f"(order {book.order}): nothing to infill from",
+                "survey",
+                "action",
+            )
+        if book.complete or book.remaining() is None:
+            raise CommandError(
+                f"survey: {sid!r}: no holiday left that a boat can reach "
+                f"({100 * book.coverage():.1f} % compliant, target "
+                f"{100 * book.target_coverage:.1f} %)",
+                "survey",
+                "action",
+            )
+        vids = args.get("vessels")
+        boats = sorted(vids) if vids else sorted(book.boats - set(self.lost))
+        if not boats:
+            raise CommandError(f"survey: {sid!r} has no boat to infill with", "survey", "vessels")
+        return self.status(book), self._reallocate(book, boats, now_s)
 
     def position(self, vid: int) -> tuple[float, float, float] | None:
         """Vessel ``vid``'s fused position and heading (local ENU m, rad), or None."""
@@ -199,6 +265,22 @@ class SurveyDesk:
         return actions
 
     def status(self, book: SurveyBook) -> dict:
+        grid = book.grid
+        bathymetry = (
+            None
+            if grid is None
+            else {
+                "order": grid.order.name,
+                "cells": grid.area_cells,
+                "with_data": grid.with_data,
+                "compliant_pct": round(100 * grid.compliant_share(), 2),
+                "decides_coverage": book.by_data,
+                "holidays": len(grid.holidays()),
+                "refused_cells": book.stats["refused_cells"],
+                **{k: v for k, v in grid.stats.items() if k != "merged"},
+                "merged": grid.stats["merged"],
+            }
+        )
         return {
             "survey": book.survey_id,
             "coverage_pct": round(100 * book.coverage(), 2),
@@ -210,6 +292,7 @@ class SurveyDesk:
             "errors": dict(self.stats),
             "last_error": self.last_error,
             "lines": {v: book.lines_of(v) for v in sorted(book.boats)},
+            "bathymetry": bathymetry,
         }
 
     # ------------------------------------------------------------ the core's actions
@@ -220,6 +303,10 @@ class SurveyDesk:
             for book in self.surveys.values():
                 if a.vid in book.boats or a.vid in book.tracks:
                     book.observe(a.vid, x, y)
+        elif isinstance(a, Soundings):
+            for book in self.surveys.values():
+                if a.vid in book.boats or a.vid in book.tracks:
+                    book.add_soundings(a.report, a.horizontal_sigma_m)
         elif isinstance(a, Alive):
             if a.alive:
                 self.lost.pop(a.vid, None)
@@ -235,8 +322,10 @@ class SurveyDesk:
         actions: list = []
         for sid, book in self.surveys.items():
             changed = book.update()
-            if changed:
+            grid_put = self._put_grid(book)
+            if changed or grid_put:
                 self.dirty.add(sid)
+            if changed or (grid_put and book.by_data):
                 self._out += [
                     (sid, "lines", lines_payload(book)),
                     (sid, "coverage", coverage_payload(book)),
@@ -251,7 +340,7 @@ class SurveyDesk:
             back = {v for v in self._back if v in dropped and v not in self.lost}
             # a boat at the end of its route while work it held is left (holidays, or track lost
             # across a restart of the GCS): that work is shared again
-            idle = {v for v in book.boats - gone if self._finished(v)}
+            idle = {v for v in book.boats - gone if self._finished(v, now_s, book.by_data)}
             if idle and not (gone or back):
                 left = book.remaining()
                 owners = (
@@ -275,9 +364,29 @@ class SurveyDesk:
         self._back = set()
         return actions
 
-    def _finished(self, vid: int) -> bool:
+    def _finished(self, vid: int, now_s: float = math.inf, settle: bool = False) -> bool:
+        """Whether boat ``vid`` is at the end of its route (with ``settle``: for
+        ``infill_settle_s`` already, so the last cells it passed are in)."""
         v = self.core.vessels.get(vid)
-        return v is not None and v.path is not None and v.path.finished
+        if not (v is not None and v.path is not None and v.path.finished):
+            self._finished_at.pop(vid, None)
+            return False
+        since = self._finished_at.setdefault(vid, now_s)
+        return not settle or now_s - since >= self.config.infill_settle_s
+
+    def _put_grid(self, book: SurveyBook) -> bool:
+        """Queue the grid's changed tiles and its summary for the bus; whether there were any."""
+        if book.grid is None:
+            return False
+        feed = self._feeds.setdefault(book.survey_id, TileFeed())
+        tiles = feed.take(book.grid, book.survey_id, self.core.config.origin)
+        if not tiles:
+            return False
+        self._out += [(book.survey_id, kind, payload) for kind, payload in tiles]
+        self._out.append(
+            (book.survey_id, "bathymetry", bathymetry_payload(book.grid, book.survey_id))
+        )
+        return True
 
     def take_published(self) -> list[tuple[str, str, dict]]:
         out, self._out = self._out, []
@@ -286,6 +395,8 @@ class SurveyDesk:
     def restore(self, books: list[SurveyBook]) -> None:
         for b in books:
             self.surveys[b.survey_id] = b
+            if b.grid is not None:  # a console gets every tile again, full
+                self._feeds.setdefault(b.survey_id, TileFeed()).full_due = True
             self._out += [
                 (b.survey_id, "plan", plan_payload(b)),
                 (b.survey_id, "coverage", coverage_payload(b)),

@@ -28,6 +28,7 @@ from planner.survey_area import SurveyLines
 from ..errors import SurveyError
 from ..schemas import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
 from .book import LINE_STATES, MAX_TRACK_POINTS, SurveyBook
+from .grid import LiveGrid
 
 RECORD_SCHEMA = "oceano.survey-state/1"
 SCHEMA_PLAN, SCHEMA_LINES, SCHEMA_COVERAGE = (
@@ -80,6 +81,9 @@ def to_record(book: SurveyBook) -> dict:
         # restart
         "positions": {str(v): [round(x, 2), round(y, 2)] for v, (x, y) in book.position.items()},
         "reallocations": book.reallocations,
+        "order": book.order,
+        "target_coverage": book.target_coverage,
+        **({"grid": book.grid.to_record()} if book.grid is not None else {}),
     }
 
 
@@ -159,7 +163,20 @@ def from_record(doc: Any) -> SurveyBook:
     if len(set(ids)) != len(ids):
         raise _fail(sid, "lines: a line id appears twice")
     lines = SurveyLines(tuple(ids), np.asarray(xy), np.asarray(row), swath, spacing, heading)
-    book = SurveyBook(sid if isinstance(sid, str) else "", area, water, lines, limits)
+    order = doc.get("order", "1a")
+    target = _number(doc, "target_coverage", sid, 0.01, 1.0) if "target_coverage" in doc else 0.99
+    if not isinstance(order, str):
+        raise _fail(sid, f"order = {order!r}: expected an S-44 order's name")
+    try:
+        book = SurveyBook(
+            sid if isinstance(sid, str) else "", area, water, lines, limits, order, target
+        )
+    except SurveyError as exc:
+        raise _fail(sid, str(exc)) from None
+    if "grid" in doc:  # a GridRecordError (a SurveyError) names the field
+        book.grid = LiveGrid.from_record(doc["grid"], area, f"survey record {sid!r}: grid")
+        if book.grid.order.name != book.order:
+            raise _fail(sid, f"grid: order {book.grid.order.name!r}, the survey's {book.order!r}")
     for lid, (vid, order) in zip(ids, owners):
         book.book[lid].vessel, book.book[lid].order = vid, order
     boats = doc.get("boats", [])

@@ -42,8 +42,31 @@ def report_figures(book: SurveyBook) -> dict:
         "holidays": len(book.holidays()),
         "holiday_m2": round(sum(g.area for g in book.holidays()), 1),
         "reallocations": book.reallocations,
+        "bathymetry": _bathymetry(book),
         "boats": boats,
         "lines": lines,
+    }
+
+
+def _bathymetry(book: SurveyBook) -> dict | None:
+    """The live grid's figures (None without soundings)."""
+    g = book.grid
+    if g is None:
+        return None
+    least = g.least_depth()
+    rng = g.depth_range()
+    return {
+        "order": g.order.name,
+        "cells": g.area_cells,
+        "with_data": g.with_data,
+        "compliant": g.compliant,
+        "compliant_pct": round(100 * g.compliant_share(), 2),
+        "decides_coverage": book.by_data,
+        "least_depth_m": None if least is None else round(least[0], 2),
+        "least_depth_xy_m": None if least is None else [round(v, 1) for v in least[1]],
+        "depth_range_m": None if rng is None else [round(rng[0], 2), round(rng[1], 2)],
+        "holidays": len(g.holidays()),
+        "stats": dict(g.stats),
     }
 
 
