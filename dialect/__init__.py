@@ -1,4 +1,4 @@
-"""The Oceano MAVLink dialect: MAVLink common plus our ten messages (ids 54 000-54 009).
+"""The Oceano MAVLink dialect: MAVLink common plus our eleven messages (ids 54 000-54 010).
 
 This is the face the rest of the tree imports: ``import dialect as mav`` gives the names below
 and no others. The wire format is pymavlink's mavgen output for ``oceano.xml`` (which includes
@@ -60,6 +60,7 @@ _MESSAGE_IDS = (
     "MAVLINK_MSG_ID_MISSION_REQUEST_LIST",
     "MAVLINK_MSG_ID_MISSION_SET_CURRENT",
     "MAVLINK_MSG_ID_OCEANO_ACK",
+    "MAVLINK_MSG_ID_OCEANO_DEPTH_CELLS",
     "MAVLINK_MSG_ID_OCEANO_GUIDANCE",
     "MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW",
     "MAVLINK_MSG_ID_OCEANO_LINK_PLAN",
@@ -108,6 +109,7 @@ _MESSAGES = (
     "MAVLink_mission_request_list_message",
     "MAVLink_mission_request_message",
     "MAVLink_mission_set_current_message",
+    "MAVLink_oceano_depth_cells_message",
     "MAVLink_oceano_origin_message",
     "MAVLink_oceano_telemetry_message",
     "MAVLink_param_error_message",
@@ -228,6 +230,7 @@ _OWN = {
         "GCS_COMPONENT_ID",
         "GCS_SYSTEM_ID",
         "VESSEL_COMPONENT_ID",
+        "DepthCells",
         "JoinWindow",
         "PathAck",
         "PathWindow",
@@ -239,6 +242,7 @@ _OWN = {
         "from_mavlink",
     ),
     "modes": ("RoverMode", "mode_name"),
+    "soundings": ("CellSummary", "DepthReport"),
     "signing": ("SignatureVerifier", "SigningKeyError", "load_key"),
     "stream": ("BadFrame", "BadKind", "Encoder", "Frame", "FrameParser"),
 }

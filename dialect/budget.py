@@ -22,9 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from . import depth_codec as dc
 from ._generated import oceano as mav
 from .errors import DialectRangeError
-from .messages import SampleBatch, Valid, VesselSample
+from .messages import DepthCells, SampleBatch, Valid, VesselSample
+from .soundings import DEFAULT_CELL_M, CellSummary, DepthReport
 from .stream import Encoder
 from .units import BAUD, G_MPS2, bytes_per_s, compass_cdeg, compass_rad, deg_to_e7
 
@@ -409,3 +411,115 @@ def format_table(
         if b.missing:
             lines.append(f"note: {b.name} cannot carry {', '.join(b.missing)}")
     return "\n".join(lines)
+
+
+# -- the depth summaries (OCEANO_DEPTH_CELLS) ------------------------------------------------
+
+#: The issue's survey: 5 m cells, 2 m/s, a 120° swath over 10 m of water (34.6 m: seven cells
+#: across), one frame at most every :data:`DEPTH_FRAME_EVERY_S`.
+SURVEY_SPEED_MPS = 2.0
+SURVEY_DEPTH_M = 10.0
+SURVEY_SWATH_DEG = 120.0
+DEPTH_FRAME_EVERY_S = 10.0
+
+
+def realistic_depth_cells(
+    rows: int = 40,
+    cell_m: float = DEFAULT_CELL_M,
+    depth_m: float = SURVEY_DEPTH_M,
+    swath_deg: float = SURVEY_SWATH_DEG,
+    seed: int = 7,
+) -> list[tuple[float, CellSummary]]:
+    """Cells a multibeam boat closes on a survey line north at :data:`SURVEY_SPEED_MPS`, with the
+    time (s) each is closed: a row across the swath each ``cell_m / speed`` s, west to east.
+
+    The seabed slopes 2 % east and 1 % north with a 0.3 m swell of 60 m wavelength; a cell's
+    hits fall from 60 under the boat to 20 at the swath's edges (a sounder of 0.02 m per sounding
+    at nadir, twice that at the edge), its σ is the sounding's over √hits, its mean off the truth
+    by that σ, its spread the soundings' (±2.5 σ) and the slope's across the cell.
+    """
+    rng = np.random.default_rng(seed)
+    half_m = depth_m * math.tan(math.radians(swath_deg / 2))
+    across = max(1, round(2 * half_m / cell_m))
+    out = []
+    for r in range(rows):
+        t_s = (r + 1) * cell_m / SURVEY_SPEED_MPS
+        for k in range(across):
+            off = (k + 0.5) / across * 2 - 1  # -1 .. 1 across the swath
+            i, j = 100 + k, -40 + r
+            x, y = (i + 0.5) * cell_m, (j + 0.5) * cell_m
+            truth = depth_m + 0.02 * (x - 500) + 0.01 * y + 0.3 * math.sin(2 * math.pi * x / 60)
+            per_sounding = 0.02 * (1 + abs(off))
+            hits = int(round(60 - 40 * abs(off)))
+            sigma = per_sounding / math.sqrt(hits)
+            depth = truth + rng.normal(0, sigma)
+            spread = 2.5 * per_sounding + 0.5 * cell_m * 0.02
+            out.append(
+                (
+                    t_s,
+                    CellSummary(
+                        i,
+                        j,
+                        depth,
+                        sigma,
+                        hits,
+                        depth - spread * rng.uniform(0.6, 1),
+                        depth + spread * rng.uniform(0.6, 1),
+                    ),
+                )
+            )
+    return out
+
+
+@dataclass(frozen=True)
+class DepthBudget:
+    """What the depth summaries cost on the channel (one boat, frames every ``frame_every_s``)."""
+
+    cells_per_s: float
+    cells_per_frame: float
+    bytes_per_frame: float
+    bytes_per_cell: float  # of the packed cells, the frame's header and framing left out
+    bytes_per_boat_s: float
+    signed: bool
+
+
+def depth_budget(
+    frame_every_s: float = DEPTH_FRAME_EVERY_S,
+    signed: bool = False,
+    depth_step_m: float = dc.DEFAULT_DEPTH_STEP_M,
+    cells: list[tuple[float, CellSummary]] | None = None,
+) -> DepthBudget:
+    """The depth traffic of the issue's survey from frames really packed and framed.
+
+    The cells closed in each ``frame_every_s`` go in one frame (with a nadir depth); bytes are the
+    MAVLink 2 frames' on the air (12 B framing, 25 signed).
+    """
+    if not frame_every_s > 0:
+        raise DialectRangeError("frame_every_s", frame_every_s, "> 0")
+    if cells is None:
+        cells = realistic_depth_cells()
+    enc = Encoder(1, mav.MAV_COMP_ID_AUTOPILOT1, signing_key=BENCH_KEY if signed else None)
+    span_s = cells[-1][0]
+    frames: list[list[CellSummary]] = []
+    for t, c in cells:
+        k = int((t - 1e-9) // frame_every_s)
+        while len(frames) <= k:
+            frames.append([])
+        frames[k].append(c)
+    total = packed = 0
+    sent = [f for f in frames if f]
+    for k, f in enumerate(sent):
+        t_ms = 1_000_000 + int(1000 * frame_every_s * (k + 1))
+        report = DepthReport(t_ms, DEFAULT_CELL_M, SURVEY_DEPTH_M, 120, tuple(f))
+        total += len(enc.encode(DepthCells(report, depth_step_m)))
+        empty = DepthReport(t_ms, DEFAULT_CELL_M, SURVEY_DEPTH_M, 120, tuple(f[:1]))
+        packed += len(dc.pack(report, depth_step_m).data) - len(dc.pack(empty, depth_step_m).data)
+    n = sum(len(f) for f in sent)
+    return DepthBudget(
+        n / span_s,
+        n / len(sent),
+        total / len(sent),
+        packed / max(1, n - len(sent)),
+        total / span_s,
+        signed,
+    )

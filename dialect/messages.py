@@ -22,9 +22,11 @@ from typing import Any
 import numpy as np
 
 from . import codec
+from . import depth_codec as dc
 from . import telemetry_codec as tc
 from ._generated import oceano as mav
 from .errors import BatchOverflowError, DialectDecodeError, DialectRangeError
+from .soundings import DEFAULT_CELL_M, DepthReport
 from .units import DEG_PER_E7, e7_to_deg
 
 GCS_SYSTEM_ID = 255
@@ -492,6 +494,10 @@ class LinkPlan:
     #: ``slot_start_s``, ``slot_step_s`` apart (0: a slot not addressed). See :meth:`for_vessel`.
     slot_step_s: float = 0.0
     slot_order: tuple[int, ...] = ()
+    #: The survey lattice's cell size (m) the vessel grids its soundings in (``cell_dm``).
+    cell_m: float = DEFAULT_CELL_M
+    #: OCEANO_DEPTH_CELLS bytes a second the slot holds after the telemetry (0: none planned).
+    depth_bytes_per_s: int = 0
 
     def for_vessel(self, sysid: int) -> LinkPlan | None:
         """This plan as vessel ``sysid``'s own (None: it does not address the vessel)."""
@@ -544,6 +550,10 @@ class LinkPlan:
             bytes(tc.check_steps(self.step_mult)),
             _quantize_int("slot_step_s", self.slot_step_s, 1e-3, 0, 65535),
             bytes(_check_int("slot_order", s, 0, 255) for s in order).ljust(32, b"\0"),
+            0
+            if abs(self.cell_m - DEFAULT_CELL_M) < 1e-9
+            else _quantize_int("cell_m", self.cell_m, 0.1, 1, 65535),
+            _check_int("depth_bytes_per_s", self.depth_bytes_per_s, 0, 65535),
         )
 
     @classmethod
@@ -572,7 +582,41 @@ class LinkPlan:
             steps,
             msg.slot_step_ms * 1e-3 if order else 0.0,
             order,
+            msg.cell_dm * 0.1 if msg.cell_dm else DEFAULT_CELL_M,
+            msg.depth_bps,
         )
+
+
+@dataclass(frozen=True, slots=True)
+class DepthCells:
+    """A boat's closed survey cells and nadir depth in one ``OCEANO_DEPTH_CELLS`` frame.
+
+    ``report.time_boot_ms`` is the message's; depths are coded at ``depth_step_m`` and the
+    min / max spread at ``spread_step_m`` (:mod:`dialect.depth_codec`). :meth:`to_mavlink` packs
+    every cell or raises; :func:`dialect.depth_codec.pack` with ``max_bytes`` packs as many as fit.
+    Decoded, ``report`` holds the values at the frame's steps (σ with the step's rounding in).
+    """
+
+    report: DepthReport
+    depth_step_m: float = dc.DEFAULT_DEPTH_STEP_M
+    spread_step_m: float = dc.DEFAULT_SPREAD_STEP_M
+
+    def to_mavlink(self) -> mav.MAVLink_oceano_depth_cells_message:
+        _check_int("time_boot_ms", self.report.time_boot_ms, 0, codec.UINT32_MAX)
+        data, n = dc.pack(self.report, self.depth_step_m, self.spread_step_m)
+        if n < len(self.report.cells):
+            raise BatchOverflowError(
+                "cells",
+                f"{len(self.report.cells)} cells ({n} fit)",
+                f"at most {dc.DEPTH_DATA_BYTES} bytes per frame",
+            )
+        return mav.MAVLink_oceano_depth_cells_message(
+            self.report.time_boot_ms, data.ljust(dc.DEPTH_DATA_BYTES, b"\0")
+        )
+
+    @classmethod
+    def from_mavlink(cls, msg: mav.MAVLink_oceano_depth_cells_message) -> DepthCells:
+        return cls(dc.unpack(msg.time_boot_ms, bytes(msg.data)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -661,6 +705,7 @@ _FROM_MAVLINK: dict[int, Callable[[Any], OceanoMessage]] = {
     mav.MAVLINK_MSG_ID_OCEANO_ACK: UplinkAck.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY: Telemetry.from_mavlink,
     mav.MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW: JoinWindow.from_mavlink,
+    mav.MAVLINK_MSG_ID_OCEANO_DEPTH_CELLS: DepthCells.from_mavlink,
 }
 
 OCEANO_MESSAGE_IDS = frozenset(_FROM_MAVLINK)
@@ -677,6 +722,7 @@ OceanoMessage = (
     | LinkPlan
     | JoinWindow
     | UplinkAck
+    | DepthCells
 )
 
 

@@ -108,6 +108,8 @@
       <field type="uint8_t[8]" name="step_mult">Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise.</field>
       <field type="uint16_t" name="slot_step_ms" units="ms">With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's.</field>
       <field type="uint8_t[32]" name="slot_order">With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message.</field>
+      <field type="uint16_t" name="cell_dm" units="dm">Cell size of the survey lattice the vessel grids its soundings in and sends as OCEANO_DEPTH_CELLS (0: the default, 5 m).</field>
+      <field type="uint16_t" name="depth_bps" units="B/s">Bytes per second of OCEANO_DEPTH_CELLS the slot has room for after the telemetry (0: none planned; the vessel then sends depth frames only when its slot has room left).</field>
     </message>
     <message id="54007" name="OCEANO_ACK">
       <description>Acknowledges an uplink message other than a window (origin, guidance, link plan).</description>
@@ -133,6 +135,11 @@
       <field type="uint8_t[32]" name="joined">System ids given a slot that have not yet confirmed it (0 ends the list).</field>
       <extensions/>
       <field type="uint8_t[16]" name="released">System ids whose slot the GCS released (not heard for long; another vessel may hold it now): a vessel named here that still holds a slot drops it and asks again (0 ends the list).</field>
+    </message>
+    <message id="54010" name="OCEANO_DEPTH_CELLS">
+      <description>Survey cells a vessel closed since its last such frame (depth, 1-sigma, hits, shallowest and deepest sounding of each, in the survey lattice of local ENU cells) and its latest nadir depth: depth at a step tied to the sounder's noise, positions as steps from the cell before, each value as a residual against its neighbours in the frame, Rice coded. See dialect/depth_codec.py for the layout. Sent in the vessel's slot after its telemetry. Unused trailing bytes are zero and MAVLink 2 truncates them off the air.</description>
+      <field type="uint32_t" name="time_boot_ms" units="ms">When the frame's last cell was closed, since the vessel booted (the telemetry's clock).</field>
+      <field type="uint8_t[248]" name="data">Packed bit stream.</field>
     </message>
   </messages>
 </mavlink>

@@ -6388,6 +6388,7 @@ MAVLINK_MSG_ID_OCEANO_LINK_PLAN = 54006
 MAVLINK_MSG_ID_OCEANO_ACK = 54007
 MAVLINK_MSG_ID_OCEANO_TELEMETRY = 54008
 MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW = 54009
+MAVLINK_MSG_ID_OCEANO_DEPTH_CELLS = 54010
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6880,22 +6881,22 @@ class MAVLink_oceano_link_plan_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_OCEANO_LINK_PLAN
     msgname = "OCEANO_LINK_PLAN"
-    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "step_mult", "slot_step_ms", "slot_order"]
-    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len", "step_mult", "slot_step_ms", "slot_order"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint8_t"]
+    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "step_mult", "slot_step_ms", "slot_order", "cell_dm", "depth_bps"]
+    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len", "step_mult", "slot_step_ms", "slot_order", "cell_dm", "depth_bps"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {"sample_rate": "cHz", "cycle_ms": "ms", "slot_start_ms": "ms", "slot_len_ms": "ms", "std_interval_ms": "ms", "slot_step_ms": "ms"}
-    native_format = bytearray(b"<HHHHHHBBBBHB")
-    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5, 9, 10, 11]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 8, 1, 32]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 8, 0, 32]
+    fieldunits_by_name: Dict[str, str] = {"sample_rate": "cHz", "cycle_ms": "ms", "slot_start_ms": "ms", "slot_len_ms": "ms", "std_interval_ms": "ms", "slot_step_ms": "ms", "cell_dm": "dm", "depth_bps": "B/s"}
+    native_format = bytearray(b"<HHHHHHBBBBHBHH")
+    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5, 9, 10, 11, 12, 13]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 8, 1, 32, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 8, 0, 32, 0, 0]
     crc_extra = 59
-    unpacker = struct.Struct("<HHHHHHBBB8BH32B")
+    unpacker = struct.Struct("<HHHHHHBBB8BH32BHH")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)):
+    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_bps: int = 0):
         MAVLink_message.__init__(self, MAVLink_oceano_link_plan_message.id, MAVLink_oceano_link_plan_message.msgname)
         self._fieldnames = MAVLink_oceano_link_plan_message.fieldnames
         self._instance_field = MAVLink_oceano_link_plan_message.instance_field
@@ -6912,9 +6913,11 @@ class MAVLink_oceano_link_plan_message(MAVLink_message):
         self.step_mult = step_mult
         self.slot_step_ms = slot_step_ms
         self.slot_order = slot_order
+        self.cell_dm = cell_dm
+        self.depth_bps = depth_bps
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len, self.step_mult[0], self.step_mult[1], self.step_mult[2], self.step_mult[3], self.step_mult[4], self.step_mult[5], self.step_mult[6], self.step_mult[7], self.slot_step_ms, self.slot_order[0], self.slot_order[1], self.slot_order[2], self.slot_order[3], self.slot_order[4], self.slot_order[5], self.slot_order[6], self.slot_order[7], self.slot_order[8], self.slot_order[9], self.slot_order[10], self.slot_order[11], self.slot_order[12], self.slot_order[13], self.slot_order[14], self.slot_order[15], self.slot_order[16], self.slot_order[17], self.slot_order[18], self.slot_order[19], self.slot_order[20], self.slot_order[21], self.slot_order[22], self.slot_order[23], self.slot_order[24], self.slot_order[25], self.slot_order[26], self.slot_order[27], self.slot_order[28], self.slot_order[29], self.slot_order[30], self.slot_order[31]), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len, self.step_mult[0], self.step_mult[1], self.step_mult[2], self.step_mult[3], self.step_mult[4], self.step_mult[5], self.step_mult[6], self.step_mult[7], self.slot_step_ms, self.slot_order[0], self.slot_order[1], self.slot_order[2], self.slot_order[3], self.slot_order[4], self.slot_order[5], self.slot_order[6], self.slot_order[7], self.slot_order[8], self.slot_order[9], self.slot_order[10], self.slot_order[11], self.slot_order[12], self.slot_order[13], self.slot_order[14], self.slot_order[15], self.slot_order[16], self.slot_order[17], self.slot_order[18], self.slot_order[19], self.slot_order[20], self.slot_order[21], self.slot_order[22], self.slot_order[23], self.slot_order[24], self.slot_order[25], self.slot_order[26], self.slot_order[27], self.slot_order[28], self.slot_order[29], self.slot_order[30], self.slot_order[31], self.cell_dm, self.depth_bps), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -7060,6 +7063,53 @@ class MAVLink_oceano_join_window_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_oceano_join_window_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_oceano_depth_cells_message(MAVLink_message):
+    """
+    Survey cells a vessel closed since its last such frame (depth,
+    1-sigma, hits, shallowest and deepest sounding of each, in the
+    survey lattice of local ENU cells) and its latest nadir depth:
+    depth at a step tied to the sounder's noise, positions as steps
+    from the cell before, each value as a residual against its
+    neighbours in the frame, Rice coded. See dialect/depth_codec.py
+    for the layout. Sent in the vessel's slot after its telemetry.
+    Unused trailing bytes are zero and MAVLink 2 truncates them off
+    the air.
+    """
+
+    id = MAVLINK_MSG_ID_OCEANO_DEPTH_CELLS
+    msgname = "OCEANO_DEPTH_CELLS"
+    fieldnames = ["time_boot_ms", "data"]
+    ordered_fieldnames = ["time_boot_ms", "data"]
+    fieldtypes = ["uint32_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"time_boot_ms": "ms"}
+    native_format = bytearray(b"<IB")
+    orders = [0, 1]
+    lengths = [1, 248]
+    array_lengths = [0, 248]
+    crc_extra = 31
+    unpacker = struct.Struct("<I248B")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, time_boot_ms: int, data: Sequence[int]):
+        MAVLink_message.__init__(self, MAVLink_oceano_depth_cells_message.id, MAVLink_oceano_depth_cells_message.msgname)
+        self._fieldnames = MAVLink_oceano_depth_cells_message.fieldnames
+        self._instance_field = MAVLink_oceano_depth_cells_message.instance_field
+        self._instance_offset = MAVLink_oceano_depth_cells_message.instance_offset
+        self.time_boot_ms = time_boot_ms
+        self.data = data
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_boot_ms, self.data[0], self.data[1], self.data[2], self.data[3], self.data[4], self.data[5], self.data[6], self.data[7], self.data[8], self.data[9], self.data[10], self.data[11], self.data[12], self.data[13], self.data[14], self.data[15], self.data[16], self.data[17], self.data[18], self.data[19], self.data[20], self.data[21], self.data[22], self.data[23], self.data[24], self.data[25], self.data[26], self.data[27], self.data[28], self.data[29], self.data[30], self.data[31], self.data[32], self.data[33], self.data[34], self.data[35], self.data[36], self.data[37], self.data[38], self.data[39], self.data[40], self.data[41], self.data[42], self.data[43], self.data[44], self.data[45], self.data[46], self.data[47], self.data[48], self.data[49], self.data[50], self.data[51], self.data[52], self.data[53], self.data[54], self.data[55], self.data[56], self.data[57], self.data[58], self.data[59], self.data[60], self.data[61], self.data[62], self.data[63], self.data[64], self.data[65], self.data[66], self.data[67], self.data[68], self.data[69], self.data[70], self.data[71], self.data[72], self.data[73], self.data[74], self.data[75], self.data[76], self.data[77], self.data[78], self.data[79], self.data[80], self.data[81], self.data[82], self.data[83], self.data[84], self.data[85], self.data[86], self.data[87], self.data[88], self.data[89], self.data[90], self.data[91], self.data[92], self.data[93], self.data[94], self.data[95], self.data[96], self.data[97], self.data[98], self.data[99], self.data[100], self.data[101], self.data[102], self.data[103], self.data[104], self.data[105], self.data[106], self.data[107], self.data[108], self.data[109], self.data[110], self.data[111], self.data[112], self.data[113], self.data[114], self.data[115], self.data[116], self.data[117], self.data[118], self.data[119], self.data[120], self.data[121], self.data[122], self.data[123], self.data[124], self.data[125], self.data[126], self.data[127], self.data[128], self.data[129], self.data[130], self.data[131], self.data[132], self.data[133], self.data[134], self.data[135], self.data[136], self.data[137], self.data[138], self.data[139], self.data[140], self.data[141], self.data[142], self.data[143], self.data[144], self.data[145], self.data[146], self.data[147], self.data[148], self.data[149], self.data[150], self.data[151], self.data[152], self.data[153], self.data[154], self.data[155], self.data[156], self.data[157], self.data[158], self.data[159], self.data[160], self.data[161], self.data[162], self.data[163], self.data[164], self.data[165], self.data[166], self.data[167], self.data[168], self.data[169], self.data[170], self.data[171], self.data[172], self.data[173], self.data[174], self.data[175], self.data[176], self.data[177], self.data[178], self.data[179], self.data[180], self.data[181], self.data[182], self.data[183], self.data[184], self.data[185], self.data[186], self.data[187], self.data[188], self.data[189], self.data[190], self.data[191], self.data[192], self.data[193], self.data[194], self.data[195], self.data[196], self.data[197], self.data[198], self.data[199], self.data[200], self.data[201], self.data[202], self.data[203], self.data[204], self.data[205], self.data[206], self.data[207], self.data[208], self.data[209], self.data[210], self.data[211], self.data[212], self.data[213], self.data[214], self.data[215], self.data[216], self.data[217], self.data[218], self.data[219], self.data[220], self.data[221], self.data[222], self.data[223], self.data[224], self.data[225], self.data[226], self.data[227], self.data[228], self.data[229], self.data[230], self.data[231], self.data[232], self.data[233], self.data[234], self.data[235], self.data[236], self.data[237], self.data[238], self.data[239], self.data[240], self.data[241], self.data[242], self.data[243], self.data[244], self.data[245], self.data[246], self.data[247]), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_oceano_depth_cells_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -17145,6 +17195,7 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_OCEANO_ACK: MAVLink_oceano_ack_message,
     MAVLINK_MSG_ID_OCEANO_TELEMETRY: MAVLink_oceano_telemetry_message,
     MAVLINK_MSG_ID_OCEANO_JOIN_WINDOW: MAVLink_oceano_join_window_message,
+    MAVLINK_MSG_ID_OCEANO_DEPTH_CELLS: MAVLink_oceano_depth_cells_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17937,7 +17988,7 @@ class MAVLink(object):
         """
         self.send(self.oceano_guidance_encode(target_system, target_component, mode, speed, heading, valid_ms), force_mavlink1=force_mavlink1)
 
-    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)) -> MAVLink_oceano_link_plan_message:
+    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_bps: int = 0) -> MAVLink_oceano_link_plan_message:
         """
         The share of the radio channel the GCS assigns to a vessel (or, with
         target_system 0, to each vessel of slot_order: a fleet that
@@ -17960,11 +18011,13 @@ class MAVLink(object):
         step_mult                 : Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise. (type:uint8_t)
         slot_step_ms              : With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's. [ms] (type:uint16_t)
         slot_order                : With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message. (type:uint8_t)
+        cell_dm                   : Cell size of the survey lattice the vessel grids its soundings in and sends as OCEANO_DEPTH_CELLS (0: the default, 5 m). [dm] (type:uint16_t)
+        depth_bps                 : Bytes per second of OCEANO_DEPTH_CELLS the slot has room for after the telemetry (0: none planned; the vessel then sends depth frames only when its slot has room left). [B/s] (type:uint16_t)
 
         """
-        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order)
+        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order, cell_dm, depth_bps)
 
-    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), force_mavlink1: bool = False) -> None:
+    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_bps: int = 0, force_mavlink1: bool = False) -> None:
         """
         The share of the radio channel the GCS assigns to a vessel (or, with
         target_system 0, to each vessel of slot_order: a fleet that
@@ -17987,9 +18040,11 @@ class MAVLink(object):
         step_mult                 : Quantisation step of each measurement of OCEANO_TELEMETRY in coarse mode, as a multiple of its OCEANO_SAMPLE resolution (0 or 1: full resolution; the heading's divides 36000), in OCEANO_VALID order. Tied to each sensor's noise. (type:uint8_t)
         slot_step_ms              : With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's. [ms] (type:uint16_t)
         slot_order                : With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message. (type:uint8_t)
+        cell_dm                   : Cell size of the survey lattice the vessel grids its soundings in and sends as OCEANO_DEPTH_CELLS (0: the default, 5 m). [dm] (type:uint16_t)
+        depth_bps                 : Bytes per second of OCEANO_DEPTH_CELLS the slot has room for after the telemetry (0: none planned; the vessel then sends depth frames only when its slot has room left). [B/s] (type:uint16_t)
 
         """
-        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order), force_mavlink1=force_mavlink1)
+        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order, cell_dm, depth_bps), force_mavlink1=force_mavlink1)
 
     def oceano_ack_encode(self, target_system: int, target_component: int, msgid: int, ref: int, result: int) -> MAVLink_oceano_ack_message:
         """
@@ -18096,6 +18151,42 @@ class MAVLink(object):
 
         """
         self.send(self.oceano_join_window_encode(target_system, target_component, plan_id, start_ms, minislots, minislot_ms, joined, released), force_mavlink1=force_mavlink1)
+
+    def oceano_depth_cells_encode(self, time_boot_ms: int, data: Sequence[int]) -> MAVLink_oceano_depth_cells_message:
+        """
+        Survey cells a vessel closed since its last such frame (depth,
+        1-sigma, hits, shallowest and deepest sounding of each, in the
+        survey lattice of local ENU cells) and its latest nadir depth:
+        depth at a step tied to the sounder's noise, positions as
+        steps from the cell before, each value as a residual against
+        its neighbours in the frame, Rice coded. See
+        dialect/depth_codec.py for the layout. Sent in the vessel's
+        slot after its telemetry. Unused trailing bytes are zero and
+        MAVLink 2 truncates them off the air.
+
+        time_boot_ms              : When the frame's last cell was closed, since the vessel booted (the telemetry's clock). [ms] (type:uint32_t)
+        data                      : Packed bit stream. (type:uint8_t)
+
+        """
+        return MAVLink_oceano_depth_cells_message(time_boot_ms, data)
+
+    def oceano_depth_cells_send(self, time_boot_ms: int, data: Sequence[int], force_mavlink1: bool = False) -> None:
+        """
+        Survey cells a vessel closed since its last such frame (depth,
+        1-sigma, hits, shallowest and deepest sounding of each, in the
+        survey lattice of local ENU cells) and its latest nadir depth:
+        depth at a step tied to the sounder's noise, positions as
+        steps from the cell before, each value as a residual against
+        its neighbours in the frame, Rice coded. See
+        dialect/depth_codec.py for the layout. Sent in the vessel's
+        slot after its telemetry. Unused trailing bytes are zero and
+        MAVLink 2 truncates them off the air.
+
+        time_boot_ms              : When the frame's last cell was closed, since the vessel booted (the telemetry's clock). [ms] (type:uint32_t)
+        data                      : Packed bit stream. (type:uint8_t)
+
+        """
+        self.send(self.oceano_depth_cells_encode(time_boot_ms, data), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """
