@@ -100,7 +100,7 @@ def test_pack_fits_what_it_is_given_and_says_how_many() -> None:
     report = DepthReport(1, 5.0, 10.0, 100, cells)
     data, n = dc.pack(report, max_bytes=40)
     assert len(data) <= 40 and 5 <= n < len(cells)
-    more, m = dc.pack(report, max_bytes=41)
+    _, m = dc.pack(report, max_bytes=41)
     assert m >= n
     with pytest.raises(DialectRangeError, match="max_bytes"):
         dc.pack(report, max_bytes=3)
@@ -146,7 +146,7 @@ def test_steps_and_cell_sizes_out_of_range() -> None:
 
 
 def test_corrupt_frames_are_decode_errors_naming_what() -> None:
-    with pytest.raises(DialectDecodeError, match="bit stream|count"):
+    with pytest.raises(DialectDecodeError, match=r"bit stream|count"):
         dc.unpack(1, b"\xff" * 8)
     good = dc.pack(DepthReport(1, 5.0, 10.0, 5, (_cell(3, 4, 10.0), _cell(4, 4, 10.1)))).data
     with pytest.raises(DialectDecodeError):
