@@ -434,6 +434,8 @@ class GcsCore:
                 if v.ages is None:
                     v.ages = downlink.SampleAges(self.config.sample_age_window)
                 v.ages.add(now_s, (s.t_s for s in samples))
+            elif msgid == mav.MAVLINK_MSG_ID_OCEANO_DEPTH_CELLS:
+                self._depth(v, msg, now_s, actions)
             elif msgid == mav.MAVLINK_MSG_ID_OCEANO_PATH_ACK:
                 path_ack = dm.PathAck.from_mavlink(msg)
                 if isinstance(v.path, PathUplink):  # an oceano vessel's path is a PathUplink
@@ -482,6 +484,20 @@ class GcsCore:
             v.bad_decode += 1
             self.stats["decode_errors"] += 1
             actions.append(Notice("warning", f"{v.name}: {exc}", vid))
+
+    def _depth(self, v: Vessel, msg: Any, now_s: float, actions: list[Action]) -> None:
+        """An OCEANO_DEPTH_CELLS frame of ``v`` (admitted and verified as any other frame): a
+        :class:`Soundings` action, or a counted refusal (``v.depth["refused"]``, the core's
+        ``depth_refused``) with a notice when its contents do not decode."""
+        try:
+            frame = dm.DepthCells.from_mavlink(msg)
+        except DialectError as exc:
+            v.depth["refused"] += 1
+            self.stats["depth_refused"] = self.stats.get("depth_refused", 0) + 1
+            actions.append(Notice("warning", f"{v.name}: depth frame refused: {exc}", v.vid))
+            return
+        self.stats["depth_frames"] = self.stats.get("depth_frames", 0) + 1
+        actions.append(downlink.soundings(v, frame, now_s))
 
     def _fuse(self, pending: dict[int, list[dm.VesselSample]]) -> list[Action]:
         for vid, samples in pending.items():

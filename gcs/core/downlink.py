@@ -5,7 +5,8 @@ The frame folds in what a HEARTBEAT and an OCEANO_PATH_ACK progress report would
 HEARTBEAT would set them (so the MAVLink output still speaks a HEARTBEAT for each vessel to
 standard tools) and hands the path progress to the vessel's window uplink as a PATH_ACK. And
 :func:`same_slot`: whether a vessel already keeps to its slot of a new plan; :class:`SampleAges`:
-how old its samples are when fused; :func:`plan_summary`: a plan for the GCS summary.
+how old its samples are when fused (and the GCS time of its boot clock); :func:`plan_summary`: a
+plan for the GCS summary; :func:`soundings`: a depth frame as the survey grid's action.
 """
 
 from __future__ import annotations
@@ -20,11 +21,12 @@ import numpy as np
 
 import dialect as mav
 from dialect import messages as dm
+from dialect.wrap import unwrap_boot_ms
 
 from ..errors import ConfigError
 from ..uplink import PathUplink
 from .linkplan import ChannelPlan
-from .model import Vessel
+from .model import Soundings, Vessel
 
 
 class SampleAges:
@@ -59,6 +61,14 @@ class SampleAges:
             if lag < self._min:
                 self._min = lag
 
+    def gcs_time_s(self, boot_s: float) -> float | None:
+        """The GCS time (s) of the vessel's (unwrapped) boot time ``boot_s``: its clock plus the
+        smallest lag seen less the airtime floor, the alignment :meth:`percentile` measures ages
+        by (None before the first sample)."""
+        if not self._next:
+            return None
+        return boot_s + self._min - self.floor_s
+
     def __len__(self) -> int:
         """Lags held (at most ``keep``)."""
         return min(self._next, len(self._lags))
@@ -91,6 +101,28 @@ def same_slot(acked: object, new: dm.LinkPlan) -> bool:
     return isinstance(acked, dm.LinkPlan) and replace(acked, plan_id=new.plan_id) == new
 
 
+def soundings(v: Vessel, frame: dm.DepthCells, now_s: float) -> Soundings:
+    """The :class:`Soundings` action of a depth frame from ``v``, counted in ``v.depth``.
+
+    ``t_s`` is the frame's ``time_boot_ms`` on the GCS clock: unwrapped past 2**32 ms against the
+    vessel's latest sample (without moving it: a depth frame may be older than the telemetry) and
+    aligned as its samples' ages are (:meth:`SampleAges.gcs_time_s`); before any sample, the
+    arrival time ``now_s``. ``horizontal_sigma_m`` is the fused 1σ of the larger horizontal axis
+    of the vessel's latest estimate (NaN before its first).
+    """
+    report = frame.report
+    t_s = now_s
+    if v.ages is not None:
+        times, _, rebooted = unwrap_boot_ms([report.time_boot_ms], v.last_boot_ms)
+        aligned = None if rebooted else v.ages.gcs_time_s(times[0] * 1e-3)
+        t_s = now_s if aligned is None else min(aligned, now_s)
+    fused = v.fused
+    sigma = math.nan if fused is None else max(fused.sigma_x_m, fused.sigma_y_m)
+    v.depth["frames"] += 1
+    v.depth["cells"] += len(report.cells)
+    return Soundings(v.vid, report, round(t_s, 3), sigma)
+
+
 def apply_status(v: Vessel, frame: dm.Telemetry, now_s: float) -> bool:
     """Take ``frame``'s status into ``v``; True when the path progress the core shows changed."""
     st = frame.status
@@ -109,4 +141,4 @@ def apply_status(v: Vessel, frame: dm.Telemetry, now_s: float) -> bool:
     return (v.path.held_end, v.path.current_index) != before
 
 
-__all__ = ["SampleAges", "apply_status", "plan_summary", "same_slot"]
+__all__ = ["SampleAges", "apply_status", "plan_summary", "same_slot", "soundings"]

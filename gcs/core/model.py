@@ -191,6 +191,8 @@ class SampleAgeRing(Protocol):
 
     def percentile(self, q: float) -> float | None: ...
 
+    def gcs_time_s(self, boot_s: float) -> float | None: ...
+
 
 @dataclass
 class Vessel:
@@ -218,6 +220,8 @@ class Vessel:
     reached: int = -1
     bad_decode: int = 0
     last_boot_ms: int = -1
+    #: OCEANO_DEPTH_CELLS: frames and cells taken, frames refused (malformed, or out of order).
+    depth: dict[str, int] = field(default_factory=lambda: {"frames": 0, "cells": 0, "refused": 0})
     signs: bool = False  # it signs its telemetry: its slot must hold the 13 signature bytes
     authenticated: bool = (
         False  # a frame of it passed the signature check: unsigned ones are refused

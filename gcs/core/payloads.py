@@ -135,6 +135,7 @@ class Payloads:
             "duplicate_id": rec.duplicate,
             "samples": v.samples,
             "decode_errors": v.bad_decode,
+            "depth": dict(v.depth),
             "masked": {
                 k: counts[k]
                 for k in ("lost", "invalid", "nonfinite", "no_heading", "gate")
