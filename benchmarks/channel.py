@@ -35,7 +35,13 @@ sys.path.insert(
 )  # the repository, before benchmarks/gcs.py
 
 from dialect import telemetry_codec as tc
-from dialect.budget import ARDUPILOT_STREAM_HZ, LinkParams, realistic_samples, standard_boat
+from dialect.budget import (
+    ARDUPILOT_STREAM_HZ,
+    LinkParams,
+    depth_budget,
+    realistic_samples,
+    standard_boat,
+)
 from dialect.codec import SAMPLE_FIELDS
 from dialect.messages import SampleBatch, Telemetry
 from dialect.stream import Frame, FrameParser
@@ -43,6 +49,7 @@ from dialect.units import BYTES_PER_S
 from gcs.core import CoreConfig, GcsCore
 from gcs.core.linkplan import (
     DEFAULT_STEPS,
+    LinkPlanError,
     VesselTraffic,
     batch_frame_bytes,
     plan_channel,
@@ -56,6 +63,42 @@ from simulator.vehicle.config import VehicleConfig
 
 BPS = BYTES_PER_S  # 9600 baud 8N1
 USABLE = 0.85 * BPS
+
+
+def _depth_summaries() -> None:
+    """The survey's depth summaries (OCEANO_DEPTH_CELLS): bytes per boat per second at 5 m cells,
+    2 m/s, a 120° swath over 10 m, and the boats that still fit one radio at 5 Hz navigation."""
+    print("  depth summaries (OCEANO_DEPTH_CELLS; 5 m cells, 2 m/s, 120 deg swath, 10 m water)")
+    for every in (10.0, 12.0):
+        b, s = depth_budget(every), depth_budget(every, signed=True)
+        print(
+            f"  a frame every {every:g} s: {b.cells_per_frame:.0f} cells, "
+            f"{b.bytes_per_frame:.0f} B, "
+            f"{b.bytes_per_cell:.2f} B/cell packed; {b.bytes_per_boat_s:.2f} B/boat-s "
+            f"({s.bytes_per_boat_s:.2f} signed), {b.cells_per_s:.1f} cells/s"
+        )
+    depth = depth_budget(12.0).bytes_per_boat_s
+    for reserve in (0.15, 0.10):
+        for cycle in (1.0, 2.0):
+            n = 0
+            while n < 64:
+                try:
+                    plan = plan_channel(
+                        [VesselTraffic(i) for i in range(1, n + 2)],
+                        cycle_s=cycle,
+                        max_cycle_s=cycle,
+                        min_rate_hz=5.0,
+                        uplink_reserve=reserve,
+                        depth_bytes_per_s=depth,
+                    )
+                except LinkPlanError:
+                    break
+                n = len(plan.slots)
+            print(
+                f"  boats at 5 Hz with {depth:.1f} B/s of depth each, {cycle:g} s cycle, "
+                f"{reserve:.0%} uplink reserve: {n}"
+            )
+    print()
 
 
 def _boats_1s(**kw) -> int:
@@ -124,6 +167,7 @@ def levers() -> None:
         print(f"  {name:<48} {bits:6.1f}")
     print(f"  {'entropy of the quantised residuals (the floor)':<48} {floor:6.1f}")
     print()
+    _depth_summaries()
 
 
 def _residual_codings(times: list[int], counts: list[tuple[int, ...]]) -> dict[str, float]:

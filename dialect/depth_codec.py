@@ -72,7 +72,6 @@ from .soundings import CELL_INDEX_MAX, DEFAULT_CELL_M, CellSummary, DepthReport
 from .telemetry_codec import (
     RICE_K_BITS,
     RICE_K_MAX,
-    _unzigzag,
     get_rice,
     put_rice,
     rice_bits,
@@ -106,6 +105,11 @@ _CELL_DM_BITS = 16
 _INDEX_BITS = 16
 _FIELDS = ("di", "dj", "depth", "sigma", "hits", "below", "above")
 _NAME = "OCEANO_DEPTH_CELLS"
+
+
+def unzigzag(u: int) -> int:
+    """The signed count of a zig-zag code (:func:`dialect.telemetry_codec.zigzag`'s inverse)."""
+    return u >> 1 if not u & 1 else -((u + 1) >> 1)
 
 
 class Packed(NamedTuple):
@@ -443,17 +447,17 @@ def unpack(time_boot_ms: int, data: bytes) -> DepthReport:
             ref = -1
             if c:
                 si, sj = _step_prediction(walk.refs, walk.pos, c)
-                i += si + _unzigzag(get_rice(r, ks[0]))
-                j += sj + _unzigzag(get_rice(r, ks[1]))
+                i += si + unzigzag(get_rice(r, ks[0]))
+                j += sj + unzigzag(get_rice(r, ks[1]))
                 ref, pred = _neighbours(walk.at, i, j, c - 1)
                 if pred < 0:
                     pred = walk.values[c - 1][0]
                 _, rs, rh, rb, ra = walk.values[ref]
-                d = pred + _unzigzag(get_rice(r, ks[2]))
-                s = rs + _unzigzag(get_rice(r, ks[3]))
-                h = rh + _unzigzag(get_rice(r, ks[4]))
-                below = rb + _unzigzag(get_rice(r, ks[5]))
-                above = ra + _unzigzag(get_rice(r, ks[6]))
+                d = pred + unzigzag(get_rice(r, ks[2]))
+                s = rs + unzigzag(get_rice(r, ks[3]))
+                h = rh + unzigzag(get_rice(r, ks[4]))
+                below = rb + unzigzag(get_rice(r, ks[5]))
+                above = ra + unzigzag(get_rice(r, ks[6]))
             else:
                 below, above = get_rice(r, ks[5]), get_rice(r, ks[6])
             where = f"cells[{c}]"
@@ -508,4 +512,5 @@ __all__ = [
     "sigma_code",
     "sigma_of",
     "unpack",
+    "unzigzag",
 ]

@@ -13,6 +13,13 @@ slot, so their expected traffic is reserved as contention airtime. When the requ
 not fit, the plan lengthens batches, then lowers the rate, and says so; when nothing fits it
 raises :class:`LinkPlanError` naming what was asked and what the channel holds.
 
+Depth summaries (OCEANO_DEPTH_CELLS, a survey's gridded cells) are budgeted as bytes per vessel
+per second (``depth_bytes_per_s``; :func:`dialect.budget.depth_budget` prices the issue's survey
+at :data:`SURVEY_DEPTH_BYTES_PER_S`): each slot is that much longer a cycle, and the plan
+message tells the vessel (``depth_bps``) with the survey lattice's cell size (``cell_dm``, 0 for
+the default 5 m). A vessel sends a depth frame in its slot only after its telemetry, when the room
+left holds one. 0 (the default): none planned.
+
 Frame sizes come from the dialect's real encoder (a realistic batch, packed once per batch
 length), with a margin, not from constants typed in.
 """
@@ -28,6 +35,7 @@ from typing import Any
 from dialect import telemetry_codec as tc
 from dialect.budget import realistic_samples
 from dialect.messages import LinkPlan, SampleBatch, Telemetry
+from dialect.soundings import DEFAULT_CELL_M
 from dialect.stream import Encoder
 from dialect.units import BAUD, bytes_per_s
 
@@ -47,6 +55,9 @@ DEFAULT_STEPS = tc.steps_for_sigma(DEFAULT_SIGMAS)
 DEFAULT_JOIN_MINISLOT_S = 0.03
 MAX_JOIN_MINISLOTS = 24
 JOIN_SHARE = 0.6  # of the airtime free after the slots, for the join window
+#: The issue's survey (5 m cells, 2 m/s, a 120° swath over 10 m: 2.8 cells/s) in frames of 12 s:
+#: :func:`dialect.budget.depth_budget` measures 7.9 B/s unsigned (the frames' framing included).
+SURVEY_DEPTH_BYTES_PER_S = 8.0
 
 
 @dataclass(frozen=True)
@@ -83,6 +94,8 @@ class ChannelPlan:
     guard_s: float = DEFAULT_GUARD_S
     join_start_s: float = 0.0  # the join window, from the end of the beacon (as the slots)
     join_len_s: float = 0.0  # 0: the channel is full (see gcs.core.join)
+    depth_bytes_per_s: float = 0.0  # OCEANO_DEPTH_CELLS room a vessel's slot holds (B/s)
+    cell_m: float = DEFAULT_CELL_M  # the survey lattice's cell size (m)
 
     def slot_of(self, sysid: int) -> Slot | None:
         return next((s for s in self.slots if s.sysid == sysid), None)
@@ -101,6 +114,8 @@ class ChannelPlan:
             slot.len_s,
             std_interval_s,
             step_mult=self.step_mult,
+            cell_m=self.cell_m,
+            depth_bytes_per_s=math.ceil(self.depth_bytes_per_s),
         )
 
     def message_for_many(self, sysids: Sequence[int], std_interval_s: float = 0.0) -> LinkPlan:
@@ -130,6 +145,8 @@ class ChannelPlan:
             step_mult=self.step_mult,
             slot_step_s=round(step, 3),
             slot_order=order,
+            cell_m=self.cell_m,
+            depth_bytes_per_s=math.ceil(self.depth_bytes_per_s),
         )
 
     @property
@@ -176,10 +193,12 @@ def _vessel_bytes_per_cycle(
     margin: float,
     encoding: str,
     steps: tuple[int, ...],
+    depth_bytes_per_s: float = 0.0,
 ) -> float:
     batches = math.ceil(rate_hz * cycle_s / batch_len - 1e-9)
+    depth = depth_bytes_per_s * cycle_s  # measured frames, framing included: no margin on it
     if encoding == "telemetry":
-        return batches * telemetry_frame_bytes(batch_len, steps, signed) * (1.0 + margin)
+        return batches * telemetry_frame_bytes(batch_len, steps, signed) * (1.0 + margin) + depth
     extra = SIGNATURE_BYTES if signed else 0
     heartbeats = math.ceil(cycle_s - 1e-9)  # 1 Hz
     # A progress report (PATH_ACK) every cycle keeps the GCS's view of the path fresh.
@@ -188,7 +207,7 @@ def _vessel_bytes_per_cycle(
         + heartbeats * (HEARTBEAT_BYTES + extra)
         + (PATH_ACK_BYTES + extra)
     )
-    return raw * (1.0 + margin)
+    return raw * (1.0 + margin) + depth
 
 
 def plan_channel(
@@ -208,6 +227,8 @@ def plan_channel(
     encoding: str = "telemetry",
     order: Sequence[int] = (),
     join_minislot_s: float = DEFAULT_JOIN_MINISLOT_S,
+    depth_bytes_per_s: float = 0.0,
+    cell_m: float = DEFAULT_CELL_M,
 ) -> ChannelPlan:
     """Plan the channel for ``vessels``.
 
@@ -216,7 +237,9 @@ def plan_channel(
     the cycle is lengthened (longer batches: less overhead, more latency) up to
     ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``. Slots follow ``order``
     (the previous plan's), then the new vessels by system id: a vessel that joins then changes
-    no other vessel's slot, and only it needs a new OCEANO_LINK_PLAN.
+    no other vessel's slot, and only it needs a new OCEANO_LINK_PLAN. ``depth_bytes_per_s``:
+    the depth summaries each oceano vessel's slot holds besides (B/s; see the module docstring),
+    in the lattice of ``cell_m`` cells (m).
     """
     if baud <= 0 or not 0 <= uplink_reserve < 1 or cycle_s <= 0 or rate_hz <= 0 or guard_s < 0:
         raise LinkPlanError(
@@ -225,6 +248,11 @@ def plan_channel(
         )
     if encoding not in ("telemetry", "batch"):
         raise LinkPlanError(f"encoding={encoding!r}: need 'telemetry' or 'batch'")
+    if not (0 <= depth_bytes_per_s <= 65535 and 0.1 <= cell_m <= 6553.5):
+        raise LinkPlanError(
+            f"depth_bytes_per_s={depth_bytes_per_s}, cell_m={cell_m}: need 0..65535 B/s and "
+            "0.1..6553.5 m cells"
+        )
     steps = tc.check_steps(steps)
     bps = bytes_per_s(baud)
     present = {v.sysid for v in vessels if v.kind == "oceano"}
@@ -240,7 +268,10 @@ def plan_channel(
         while cycle <= max_cycle_s + 1e-9:
             batch = max(1, round(rate * cycle))
             per = (
-                _vessel_bytes_per_cycle(cycle, rate, batch, signed, margin, encoding, steps) / bps
+                _vessel_bytes_per_cycle(
+                    cycle, rate, batch, signed, margin, encoding, steps, depth_bytes_per_s
+                )
+                / bps
                 + guard_s
             )
             # Whole milliseconds, as the link plan carries them: the slots then lie exactly a
@@ -299,6 +330,8 @@ def plan_channel(
         guard_s,
         round(free_from - beacon_s, 3),
         join_len,
+        float(depth_bytes_per_s),
+        float(cell_m),
     )
 
 
@@ -324,6 +357,8 @@ def plan_record(plan: ChannelPlan) -> dict[str, Any]:
         "guard_s": plan.guard_s,
         "join_start_s": plan.join_start_s,
         "join_len_s": plan.join_len_s,
+        "depth_bytes_per_s": plan.depth_bytes_per_s,
+        "cell_m": plan.cell_m,
     }
 
 
@@ -413,6 +448,9 @@ def plan_from_record(doc: object) -> ChannelPlan:
         num("guard_s", 0.0, cycle),
         num("join_start_s", 0.0, cycle),
         num("join_len_s", 0.0, cycle),
+        # (a record of a GCS before the depth summaries has neither: none planned, 5 m cells)
+        num("depth_bytes_per_s", 0.0, 65535.0) if "depth_bytes_per_s" in doc else 0.0,
+        num("cell_m", 0.1, 6553.5) if "cell_m" in doc else DEFAULT_CELL_M,
     )
 
 
@@ -452,6 +490,7 @@ __all__ = [
     "DEFAULT_SIGMAS",
     "DEFAULT_STEPS",
     "PLAN_RECORD_SCHEMA",
+    "SURVEY_DEPTH_BYTES_PER_S",
     "ChannelPlan",
     "LinkPlanError",
     "Slot",

@@ -15,7 +15,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from dialect.soundings import DepthReport
+from dialect.soundings import DEFAULT_CELL_M, DepthReport
 from dialect.telemetry_codec import FULL_STEPS, steps_for_sigma
 from dialect.units import BAUD
 from planner import GeoOrigin
@@ -143,6 +143,11 @@ class CoreConfig:
     #: Samples per vessel whose age the sample-age percentile is taken over (a fixed ring: 8 B
     #: each).
     sample_age_window: int = 1024
+    #: The depth summaries (OCEANO_DEPTH_CELLS) each oceano vessel's slot holds (B/s; 0: none, no
+    #: survey; :data:`gcs.core.linkplan.SURVEY_DEPTH_BYTES_PER_S` for the issue's) and the survey
+    #: lattice's cell size (m) the plan tells the boats.
+    depth_bytes_per_s: float = 0.0
+    cell_m: float = DEFAULT_CELL_M
 
     def __post_init__(self) -> None:
         w = self.sample_age_window

@@ -171,6 +171,8 @@ class Replanner:
             encoding=c.encoding,
             order=[s.sysid for s in ch.plan.slots] if ch.plan else (),
             join_minislot_s=self.join_minislot_s(network),
+            depth_bytes_per_s=c.depth_bytes_per_s,
+            cell_m=c.cell_m,
         )
 
     def follow_cycle(self) -> None:

@@ -87,6 +87,14 @@ class VehicleConfig:
         at least ``signing_max_lead_s``: then a timestamp that led by up to that much cannot
         keep a newly started stream of the genuine GCS out. Without a clock pymavlink's 60 s
         apply (the newest accepted timestamp is then the only reference).
+    depth_queue_cells : int
+        Closed survey cells (:meth:`VehicleCore.queue_depth`) waiting for OCEANO_DEPTH_CELLS at
+        most; beyond, the oldest is dropped and counted (``depth_cells_dropped``).
+    depth_min_cells : int
+        A depth frame waits until this many cells are queued (to amortise its ~30 B of header and
+        framing) or its oldest cell is ``depth_max_age_s`` old (s).
+    depth_step_m : float
+        The depth frames' depth step (m, a whole mm; :func:`dialect.depth_codec.depth_step_for`).
     downlink : str
         ``"telemetry"``: OCEANO_TELEMETRY frames that carry the status (mode, arming, path
         progress); under a link plan they stand for the HEARTBEAT, the progress PATH_ACK and
@@ -119,6 +127,10 @@ class VehicleConfig:
     signing_max_lead_s: float | None = 10.0
     signing_window_s: float = 10.0
     downlink: str = "telemetry"
+    depth_queue_cells: int = 512
+    depth_min_cells: int = 32
+    depth_max_age_s: float = 12.0
+    depth_step_m: float = 0.01
 
     def __post_init__(self) -> None:
         if self.downlink not in ("telemetry", "batch"):
@@ -151,6 +163,16 @@ class VehicleConfig:
         if not self.queue_frames >= 1:
             raise SimulatorParameterError(
                 f"VehicleConfig.queue_frames = {self.queue_frames!r}: must be >= 1"
+            )
+        if not (self.depth_queue_cells >= 1 and self.depth_min_cells >= 1):
+            raise SimulatorParameterError(
+                f"VehicleConfig.depth_queue_cells = {self.depth_queue_cells!r}, depth_min_cells = "
+                f"{self.depth_min_cells!r}: must be >= 1"
+            )
+        if not (self.depth_max_age_s > 0 and self.depth_step_m > 0):
+            raise SimulatorParameterError(
+                f"VehicleConfig.depth_max_age_s = {self.depth_max_age_s!r}, depth_step_m = "
+                f"{self.depth_step_m!r}: must be > 0"
             )
         if not self.std_interval_s >= 0:
             raise SimulatorParameterError(

@@ -56,6 +56,7 @@ import dialect as mav
 from dialect.modes import RoverMode
 from dialect.params import Param
 from dialect.signing import SignatureVerifier, unix_to_ticks
+from dialect.soundings import DepthReport
 from dialect.stream import REJECTED_KINDS, Frame, FrameParser
 from dialect.units import e7_to_deg
 from planner import GeoOrigin
@@ -78,7 +79,7 @@ from simulator.vehicle.missions import (
     waypoint_items,
 )
 from simulator.vehicle.state import BoatState, Following, GnssFix, ReportedFrame, Whereabouts
-from simulator.vehicle.telemetry import TelemetryStreams
+from simulator.vehicle.telemetry import DepthFrames, TelemetryStreams
 from simulator.vehicle.transmitter import LinkSchedule, Transmitter
 from simulator.vehicle.uplink import UPLINK_MESSAGES, OceanoUplink
 
@@ -243,6 +244,10 @@ class VehicleCore:
         self.uplink = OceanoUplink(
             cfg, self.helm, self.frame, self.schedule, self.telemetry, self.tx
         )
+        #: The survey's depth summaries: see :meth:`queue_depth`.
+        self.depth = DepthFrames(cfg, self.telemetry.scratch)
+        if not cfg.standard_only:
+            self.tx.filler = self.depth
         self._counts = {"frames_in": 0, "bad_in": 0}
         self._signing_counts = {
             "rejected_unsigned": 0,
@@ -254,7 +259,11 @@ class VehicleCore:
         #: Counters: frames and bytes out, telemetry dropped, frames in, bad and refused frames in,
         #: unsupported commands, signing unlocks.
         self.stats = VehicleStats(
-            self.tx.stats, self._counts, self.commands.stats, self._signing_counts
+            self.tx.stats,
+            self._counts,
+            self.commands.stats,
+            self._signing_counts,
+            self.depth.stats,
         )
 
     def rekey(
@@ -465,6 +474,12 @@ class VehicleCore:
         self.helm.check_progress()
         if not self._config.standard_only:
             self.telemetry.sample(reading)
+
+    def queue_depth(self, report: DepthReport, now_s: float) -> None:
+        """The on-board gridder's closed cells and nadir depth (``report``, on the telemetry's
+        clock: :meth:`time_boot_ms`), for OCEANO_DEPTH_CELLS frames in the boat's slot after its
+        telemetry (:class:`~simulator.vehicle.telemetry.DepthFrames`)."""
+        self.depth.queue(report, now_s)
 
     def receive(self, data: bytes, now_s: float) -> None:
         """Bytes from the link (a datagram or a piece of a serial stream)."""

@@ -16,16 +16,27 @@ HEARTBEAT, the PATH_ACK progress report and the answer to an accepted window und
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import TYPE_CHECKING
 
 import dialect as mav
+from dialect import depth_codec as dc
 from dialect import telemetry_codec as tc
-from dialect.messages import WINDOW_LAST, Origin, PathAck, Result, VesselSample, split_batches
+from dialect.messages import (
+    WINDOW_LAST,
+    DepthCells,
+    Origin,
+    PathAck,
+    Result,
+    VesselSample,
+    split_batches,
+)
 from dialect.messages import Telemetry as TelemetryFrame
 from dialect.modes import RoverMode
+from dialect.soundings import CellSummary, DepthReport
 from dialect.stream import Frame
 from dialect.units import compass_cdeg, deg_to_e7, enu_from_compass
-from dialect.wrap import UINT32_RANGE
+from dialect.wrap import UINT32_RANGE, serial_delta
 from simulator.sensors import SensorReading
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.missions import mission_current_message
@@ -524,10 +535,97 @@ class _LiveFrame:
         return self._frame(samples).to_mavlink().pack(mav_obj)
 
 
+class DepthFrames:
+    """The boat's closed survey cells waiting for OCEANO_DEPTH_CELLS, and the frame that takes them.
+
+    :meth:`queue` takes the gridder's :class:`~dialect.soundings.DepthReport` s (their cells, each
+    with its report's time, and the nadir depths); the queue is bounded
+    (``VehicleConfig.depth_queue_cells``), the oldest cell dropped first and counted. As the
+    transmitter's filler (:class:`~simulator.vehicle.transmitter.Filler`) it is :meth:`ready`
+    when ``depth_min_cells`` wait or the oldest is ``depth_max_age_s`` old, and packs as many of
+    the oldest cells as the room left in the slot holds (:func:`dialect.depth_codec.pack`); the
+    frame's time is its last cell's report's, its nadir the newest measured by then. Cells go in
+    the order the gridder closed them; what did not fit waits for the next slot.
+    """
+
+    def __init__(self, config: VehicleConfig, scratch) -> None:
+        self.config = config
+        self._scratch = scratch
+        self._cells: deque[tuple[int, float, CellSummary]] = deque()  # (time ms, queued s, cell)
+        self._nadirs: deque[tuple[int, float]] = deque(maxlen=16)  # (measured ms, depth m)
+        self._cell_m = dc.DEFAULT_CELL_M
+        self._fit: tuple[DepthCells, int] | None = None
+        self.stats = {"depth_frames_out": 0, "depth_cells_out": 0, "depth_cells_dropped": 0}
+
+    def queue(self, report: DepthReport, now_s: float) -> None:
+        self._cell_m = report.cell_m
+        if not math.isnan(report.nadir_m):
+            measured = (report.time_boot_ms - report.nadir_age_ms) % UINT32_RANGE
+            self._nadirs.append((measured, report.nadir_m))
+        for cell in report.cells:
+            if len(self._cells) >= self.config.depth_queue_cells:
+                self._cells.popleft()
+                self.stats["depth_cells_dropped"] += 1
+            self._cells.append((report.time_boot_ms, now_s, cell))
+
+    @property
+    def waiting(self) -> int:
+        return len(self._cells)
+
+    def ready(self, now_s: float) -> bool:
+        cfg = self.config
+        return bool(self._cells) and (
+            len(self._cells) >= cfg.depth_min_cells
+            or now_s - self._cells[0][1] >= cfg.depth_max_age_s - 1e-9
+        )
+
+    def _report(self, n: int) -> DepthReport:
+        t_ms = self._cells[n - 1][0]
+        nadir, age = math.nan, 0
+        for measured, depth in reversed(self._nadirs):
+            back = serial_delta(t_ms, measured, UINT32_RANGE)
+            if 0 <= back <= dc.NADIR_AGE_MAX_MS:
+                nadir, age = depth, back
+                break
+        cells = tuple(self._cells[k][2] for k in range(n))
+        return DepthReport(t_ms, self._cell_m, nadir, age, cells)
+
+    def fit(self, max_bytes: int) -> None:
+        """Take as many of the oldest cells as a frame of ``max_bytes`` (unsigned) holds."""
+        self._fit = None
+        n = min(len(self._cells), dc.DEPTH_MAX_CELLS)
+        room = min(dc.DEPTH_DATA_BYTES, max_bytes - 12 - 4)  # MAVLink 2 framing, time_boot_ms
+        if n == 0 or room < 1:
+            return
+        # The frame's time is its last cell's: pack for the cells that fit, then for that time.
+        try:
+            _, k = dc.pack(self._report(n), self.config.depth_step_m, max_bytes=room)
+        except ValueError:
+            return
+        if k:
+            self._fit = (DepthCells(self._report(k), self.config.depth_step_m), k)
+
+    def measure(self) -> int:
+        if self._fit is None:
+            return 0
+        return len(self._fit[0].to_mavlink().pack(self._scratch))
+
+    def pack(self, mav_obj) -> bytes:
+        assert self._fit is not None, "pack() after a fit() that found room"
+        frame, k = self._fit
+        self._fit = None
+        for _ in range(k):
+            self._cells.popleft()
+        self.stats["depth_frames_out"] += 1
+        self.stats["depth_cells_out"] += k
+        return frame.to_mavlink().pack(mav_obj)
+
+
 __all__ = [
     "ARDUPILOT_INTERVALS_S",
     "REQUESTABLE",
     "STANDARD_STREAMS",
+    "DepthFrames",
     "TelemetryStreams",
     "heartbeat_message",
     "mission_current_message",

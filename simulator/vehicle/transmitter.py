@@ -8,8 +8,10 @@ telemetry, bounded and refreshed in place by key) and the join request, and drai
 boat's turn (the request alone in its minislot while the boat asks for a slot): frame
 ``k`` starts when frame ``k − 1`` has left (its airtime at the radio's baud rate, at least
 ``min_gap_s``), and under a link plan only if it ends inside the slot it starts in. Without a
-plan each burst waits a random time first (unscheduled ALOHA access). It packs and, with a
-key, signs the frames; it never touches a socket or a clock.
+plan each burst waits a random time first (unscheduled ALOHA access). After them comes the
+``filler`` (the depth summaries, :class:`simulator.vehicle.telemetry.DepthFrames`): under a plan
+only in a slot whose telemetry frame has gone, in the room left (it never displaces telemetry).
+It packs and, with a key, signs the frames; it never touches a socket or a clock.
 """
 
 from __future__ import annotations
@@ -40,6 +42,12 @@ class FitsSlot(Protocol):
     def measure(self) -> int: ...
 
     def pack(self, mav_obj) -> bytes: ...
+
+
+class Filler(FitsSlot, Protocol):
+    """What goes after everything else, when it says it is ready (the depth summaries)."""
+
+    def ready(self, now_s: float) -> bool: ...
 
 
 class LinkSchedule:
@@ -232,6 +240,9 @@ class Transmitter:
         # waits a random time first, so boats stepped in lockstep do not collide every time.
         self._aloha = np.random.default_rng(seed)
         self._free_at: float | None = None
+        #: Sent after everything else, when ready: the depth summaries (see the module docstring).
+        self.filler: Filler | None = None
+        self._telemetry_slot: float | None = None  # the slot whose telemetry frame went
         self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0, "requests_missed": 0}
 
     def set_signing_key(self, key: bytes) -> None:
@@ -290,6 +301,39 @@ class Transmitter:
             return self._drain_request(now_s, horizon_s)
         holding = schedule.holding(now_s)
         frames: list[bytes] = []
+        frames += self._drain_queues(now_s, horizon_s, holding)
+        if self.filler is not None and not holding and not self._acks and not self._telem:
+            frames += self._drain_filler(now_s, horizon_s)
+        return frames
+
+    def _drain_filler(self, now_s: float, horizon_s: float) -> list[bytes]:
+        """The filler, once, in the room the slot has left after its telemetry frame."""
+        filler = self.filler
+        assert filler is not None
+        if not filler.ready(now_s):
+            return []
+        start = max(now_s, self._busy_until)
+        if start > now_s + horizon_s + 1e-9:
+            return []
+        room = 248 + 25  # a whole frame without a plan
+        if self.schedule.plan is not None:
+            window = self.schedule.slot_window(start)
+            if window is None or self._telemetry_slot != round(window[0], 6):
+                return []  # not in a slot, or this slot's telemetry has not gone yet
+            room = int((window[1] - start) * self.config.baud / self.config.bits_per_byte)
+        if self._mav.signing.sign_outgoing:
+            room -= 13  # the filler measures its frame unsigned
+        filler.fit(room)
+        n = filler.measure()
+        if not n or n > room:
+            return []
+        frame = self._pack(filler)
+        self._busy_until = start + max(self.airtime_s(len(frame)), self.config.min_gap_s)
+        return [frame]
+
+    def _drain_queues(self, now_s: float, horizon_s: float, holding: bool) -> list[bytes]:
+        schedule = self.schedule
+        frames: list[bytes] = []
         while self._acks or (self._telem and not holding):
             start = max(now_s, self._busy_until)
             if start > now_s + horizon_s + 1e-9:
@@ -343,6 +387,8 @@ class Transmitter:
                 continue
             q.popleft()
             frames.append(self._pack(out.msg))
+            if not out.ack and plan is not None:
+                self._telemetry_slot = round(window[0], 6)
             self._busy_until = start + max(self.airtime_s(len(frames[-1])), self.config.min_gap_s)
             self._free_at = None
         return frames
@@ -397,4 +443,4 @@ class Transmitter:
         return t
 
 
-__all__ = ["BURST_GAP_S", "FitsSlot", "LinkSchedule", "Transmitter"]
+__all__ = ["BURST_GAP_S", "Filler", "FitsSlot", "LinkSchedule", "Transmitter"]

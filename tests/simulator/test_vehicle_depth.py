@@ -1,0 +1,73 @@
+"""The boat sends its queued depth cells in its own slot after its telemetry, never instead."""
+
+from __future__ import annotations
+
+import math
+
+from dialect.budget import realistic_depth_cells
+from dialect.messages import DepthCells, LinkPlan
+from dialect.soundings import DepthReport
+from simulator.vehicle import VehicleConfig
+from tests.simulator.test_vehicle_core import STANDALONE, Bench, _air, _of
+
+
+def _bench(slot_len_s: float, **config) -> Bench:
+    b = Bench(config=VehicleConfig(**(STANDALONE | config)))
+    b.heartbeat()
+    b.run(0.3)
+    plan = LinkPlan(1, 42, 5.0, 5, cycle_s=1.0, slot_start_s=0.40, slot_len_s=slot_len_s)
+    b.send(plan.to_mavlink())
+    b.t = 1.0
+    return b
+
+
+def _queue_rows(b: Bench, rows: int) -> None:
+    """The gridder's reports: a row of seven cells each 2.5 s of boat time, from the bench's now."""
+    cells = realistic_depth_cells(rows=rows)
+    for r in range(rows):
+        row = tuple(c for _, c in cells[7 * r : 7 * r + 7])
+        t_ms = b.core.time_boot_ms(b.t)
+        b.core.queue_depth(DepthReport(t_ms, 5.0, 10.0 + 0.01 * r, 40, row), b.t)
+
+
+def test_queued_cells_go_in_the_slot_after_the_telemetry_frame() -> None:
+    b = _bench(0.20, depth_min_cells=21)
+    _queue_rows(b, 3)  # 21 cells: enough to amortise a frame's header
+    frames = b.run(4.0, dt_s=0.001, beacon_s=1.0)
+    depth = _of(frames, "OCEANO_DEPTH_CELLS")
+    telemetry = [t for t, f in frames if f.message.get_type() == "OCEANO_TELEMETRY"]
+    assert len(depth) == 1 and b.core.stats["depth_cells_out"] == 21
+    (t_depth, msg) = depth[0]
+    # in a slot (phase 0.40..0.60), after that slot's telemetry frame, which went first
+    phase = (t_depth - 1.0) % 1.0
+    assert 0.40 - 1e-6 <= phase <= 0.60
+    same_slot = [t for t in telemetry if abs(t - t_depth) < 0.2 and t < t_depth]
+    assert same_slot, "the depth frame came before its slot's telemetry"
+    report = DepthCells.from_mavlink(msg).report
+    assert len(report.cells) == 21 and abs(report.nadir_m - 10.02) < 0.006
+    # every cycle still had its telemetry frame
+    cycles = {math.floor(t - 1.0) for t in telemetry}
+    assert cycles == {0, 1, 2}
+
+
+def test_a_slot_without_room_after_the_telemetry_holds_the_cells_back() -> None:
+    b = _bench(0.075, depth_min_cells=7)  # a telemetry frame and no more
+    _queue_rows(b, 2)
+    frames = b.run(5.0, dt_s=0.001, beacon_s=1.0)
+    assert not _of(frames, "OCEANO_DEPTH_CELLS") and b.core.depth.waiting == 14
+    assert [round(t, 1) for t, _ in _of(frames, "OCEANO_TELEMETRY")] == [2.4, 3.4, 4.4]
+    for t, f in frames:
+        assert ((t - 1.0) % 1.0) + _air(f) <= 0.475 + 1e-6
+
+
+def test_few_cells_wait_for_the_max_age_and_the_queue_drops_the_oldest() -> None:
+    b = _bench(0.20, depth_min_cells=100, depth_max_age_s=2.5, depth_queue_cells=10)
+    _queue_rows(b, 2)  # 14 cells into a queue of 10: the 4 oldest dropped
+    assert b.core.stats["depth_cells_dropped"] == 4 and b.core.depth.waiting == 10
+    early = b.run(3.4, dt_s=0.001, beacon_s=1.0)
+    assert not _of(early, "OCEANO_DEPTH_CELLS")  # 2.4 s old at the t = 3.4 s slot
+    late = b.run(4.7, dt_s=0.001, beacon_s=1.0)
+    ((_, msg),) = _of(late, "OCEANO_DEPTH_CELLS")
+    report = DepthCells.from_mavlink(msg).report
+    first = realistic_depth_cells(rows=2)[4][1]
+    assert len(report.cells) == 10 and (report.cells[0].i, report.cells[0].j) == (first.i, first.j)
