@@ -35,10 +35,17 @@ SCHEMA_SAMPLE = "oceano.sample/1"
 SCHEMA_SURVEY_PLAN = "oceano.survey.plan/1"
 SCHEMA_SURVEY_LINES = "oceano.survey.lines/1"
 SCHEMA_SURVEY_COVERAGE = "oceano.survey.coverage/1"
+#: The live bathymetry (``survey/<id>/grid/<ti>_<tj>`` tiles and ``survey/<id>/bathymetry``, by
+#: :mod:`gcs.survey.tiles`).
+SCHEMA_SURVEY_GRID_TILE = "oceano.survey.grid_tile/1"
+SCHEMA_SURVEY_BATHYMETRY = "oceano.survey.bathymetry/1"
+#: The schema of each kind of survey payload (``grid``: every ``grid/<ti>_<tj>`` tile).
 SURVEY_SCHEMAS: Mapping[str, str] = {
     "plan": SCHEMA_SURVEY_PLAN,
     "lines": SCHEMA_SURVEY_LINES,
     "coverage": SCHEMA_SURVEY_COVERAGE,
+    "bathymetry": SCHEMA_SURVEY_BATHYMETRY,
+    "grid": SCHEMA_SURVEY_GRID_TILE,
 }
 #: The schema each kind of vessel payload carries.
 SCHEMAS: Mapping[str, str] = {"state": SCHEMA_STATE, "path": SCHEMA_PATH, "link": SCHEMA_LINK}
@@ -50,7 +57,9 @@ __all__ = [
     "SCHEMA_PATH",
     "SCHEMA_SAMPLE",
     "SCHEMA_STATE",
+    "SCHEMA_SURVEY_BATHYMETRY",
     "SCHEMA_SURVEY_COVERAGE",
+    "SCHEMA_SURVEY_GRID_TILE",
     "SCHEMA_SURVEY_LINES",
     "SCHEMA_SURVEY_PLAN",
     "SURVEY_SCHEMAS",

@@ -10,6 +10,8 @@ Vessel ids are those of :mod:`gcs.vessel_id` (network * 1000 + system id).
 
 from __future__ import annotations
 
+import re
+
 from gcs import vessel_id
 
 from .errors import BusKeyError
@@ -80,29 +82,45 @@ def data_keys(fleet: str) -> tuple[str, str]:
 
 
 #: What a fleet survey puts under ``oceano/<fleet>/survey/<id>/``.
-SURVEY_KINDS: tuple[str, ...] = ("plan", "lines", "coverage")
+SURVEY_KINDS: tuple[str, ...] = ("plan", "lines", "coverage", "bathymetry")
+#: A tile of the live bathymetry grid: kind ``grid/<ti>_<tj>`` (tile indices, each within int16).
+_GRID_TILE = re.compile(r"grid/(-?\d{1,5})_(-?\d{1,5})")
+
+
+def grid_tile_of(kind: str) -> tuple[int, int] | None:
+    """The tile ``(ti, tj)`` a survey kind ``grid/<ti>_<tj>`` names; None for any other kind."""
+    m = _GRID_TILE.fullmatch(kind)
+    if m is None:
+        return None
+    ti, tj = int(m[1]), int(m[2])
+    return (ti, tj) if max(abs(ti), abs(tj)) <= 32_767 else None
+
+
+def survey_family(kind: str) -> str | None:
+    """The payload family of a survey kind (:data:`SURVEY_KINDS`, or ``grid`` for a tile); None
+    for no survey kind."""
+    if kind in SURVEY_KINDS:
+        return kind
+    return "grid" if grid_tile_of(kind) is not None else None
 
 
 def survey_key(fleet: str, survey_id: str, kind: str) -> str:
-    """``oceano/<fleet>/survey/<id>/<kind>`` for ``kind`` in :data:`SURVEY_KINDS` (the id: one
-    chunk)."""
-    if kind not in SURVEY_KINDS:
-        raise BusKeyError(f"survey kind={kind!r}: must be one of {SURVEY_KINDS}")
+    """``oceano/<fleet>/survey/<id>/<kind>`` for ``kind`` in :data:`SURVEY_KINDS` or a grid tile
+    ``grid/<ti>_<tj>`` (the id: one chunk)."""
+    if survey_family(kind) is None:
+        raise BusKeyError(f"survey kind={kind!r}: must be one of {SURVEY_KINDS} or grid/<ti>_<tj>")
     if not is_fleet_name(survey_id):  # the same rule: one key chunk, no wildcard
         raise BusKeyError(f"survey id={survey_id!r}: must be {FLEET_NAME_RULE}")
     return f"{fleet_prefix(fleet)}/survey/{survey_id}/{kind}"
 
 
 def parse_survey_key(key: str) -> tuple[str, str, str] | None:
-    """Split ``oceano/<fleet>/survey/<id>/<kind>`` into ``(fleet, id, kind)``; None for any other
-    key."""
-    parts = str(key).split("/")
-    if (
-        len(parts) != 5
-        or parts[0] != KEY_ROOT
-        or parts[2] != "survey"
-        or parts[4] not in SURVEY_KINDS
-    ):
+    """Split ``oceano/<fleet>/survey/<id>/<kind>`` into ``(fleet, id, kind)`` (a grid tile's kind
+    is ``grid/<ti>_<tj>``); None for any other key."""
+    parts = str(key).split("/", 4)
+    if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "survey":
+        return None
+    if survey_family(parts[4]) is None:
         return None
     return parts[1], parts[3], parts[4]
 

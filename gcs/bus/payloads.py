@@ -110,8 +110,9 @@ def encode_payload(kind: str, payload: Mapping[str, Any]) -> tuple[bytes, bool]:
 
 
 def encode_survey_payload(kind: str, payload: Mapping[str, Any]) -> bytes:
-    """Compact JSON of a survey payload of ``kind`` (plan, lines, coverage), its schema checked."""
-    want = SURVEY_SCHEMAS.get(kind)
+    """Compact JSON of a survey payload of ``kind`` (plan, lines, coverage, bathymetry, a grid
+    tile), its schema checked."""
+    want = SURVEY_SCHEMAS.get("grid" if kind.startswith("grid/") else kind)
     if want is None or not isinstance(payload, Mapping) or payload.get("schema") != want:
         raise BusPayloadError(f"survey {kind} payload: expected a dict with schema {want!r}")
     try:

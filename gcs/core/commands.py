@@ -32,7 +32,7 @@ MAX_TEXT = 4_096
 MIN_RATE_HZ, MAX_RATE_HZ = 0.1, 50.0
 MIN_CYCLE_S, MAX_CYCLE_S = 0.1, 10.0
 MAX_SURVEY_VESSELS = 64
-SURVEY_ACTIONS = ("start", "status", "reallocate", "stop")
+SURVEY_ACTIONS = ("start", "status", "reallocate", "stop", "infill", "grid")
 
 
 @dataclass(frozen=True)
@@ -207,6 +207,12 @@ VERBS: dict[str, Verb] = {
                     "the vessels that sail it (start; reallocate: default the survey's)",
                 ),
                 Arg("swath_m", "number", "sensor swath width (m)", lo=0.5, hi=2_000.0),
+                Arg(
+                    "order",
+                    "text",
+                    "the IHO S-44 order its grid is judged against: exclusive, special, 1a, 1b "
+                    "or 2 (start; default the GCS's, 1a)",
+                ),
                 Arg(
                     "depth_m",
                     "number",

@@ -44,10 +44,10 @@ from shapely.geometry import Polygon
 
 from planner.geodesy import GeoOrigin
 
+from ..schemas import SCHEMA_SURVEY_BATHYMETRY as SCHEMA_BATHYMETRY
+from ..schemas import SCHEMA_SURVEY_GRID_TILE as SCHEMA_GRID_TILE
 from .grid import TILE_CELLS, LiveGrid
 
-SCHEMA_GRID_TILE = "oceano.survey.grid_tile/1"
-SCHEMA_BATHYMETRY = "oceano.survey.bathymetry/1"
 #: Every this many puts of a tile, the put is a full tile.
 FULL_EVERY = 30
 #: Holidays described in the bathymetry payload (the largest), and their rings' simplification, m.
