@@ -80,6 +80,7 @@ Example ``gcs.toml``::
     swath_m = 40.0
     overlap = 0.1
     policy = "auto"                        # reallocate when a boat is lost ("manual": by command)
+    order = "1a"                           # IHO S-44 order of the live bathymetry's cells
 
     [[mission]]                            # missions assigned when a vessel appears
     vessel = 1                             # vessel id (or sysid = N: the system id on network 0)
@@ -307,6 +308,12 @@ class SurveyConfig(_Table):
     reallocate_after_s: Annotated[float, Meta(ge=0, le=3600)] = (
         10.0  # lost this long before its lines move
     )
+    # The live bathymetry (gcs.survey.grid): the IHO S-44 order its cells are judged against,
+    # the compliant share of the area that completes it, and how long a boat at the end of its
+    # route waits before it is given infill (its last cells are still on the way).
+    order: Literal["exclusive", "special", "1a", "1b", "2"] = "1a"
+    target_coverage: Annotated[float, Meta(gt=0, le=1)] = 0.99
+    infill_settle_s: Annotated[float, Meta(ge=0, le=3600)] = 10.0
 
 
 class PathsConfig(_Table):

@@ -44,6 +44,9 @@ class SurveyShell:
                 policy=config.policy,
                 update_period_s=config.update_period_s,
                 reallocate_after_s=config.reallocate_after_s,
+                order=config.order,
+                target_coverage=config.target_coverage,
+                infill_settle_s=config.infill_settle_s,
             ),
         )
         core.verb_handlers["survey"] = self.desk.command
@@ -96,6 +99,7 @@ class SurveyShell:
                 "vessels": list(self.config.vessels),
                 "swath_m": self.config.swath_m,
                 "overlap": self.config.overlap,
+                "order": self.config.order,
             }
             if self.config.line_heading_deg is not None:
                 request["line_heading_deg"] = self.config.line_heading_deg
