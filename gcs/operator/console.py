@@ -5,7 +5,11 @@ and feeds it here with :meth:`FleetView.apply` and :meth:`FleetView.liveliness`,
 wall clock in; :meth:`FleetView.render` turns the latest state, link and path of every
 vessel into a fixed-width table. Payloads of an unknown schema (another version, another
 kind), keys outside the fleet's key space and non-object payloads are counted and ignored,
-so a newer GCS never crashes an older console. The fields read are listed in
+so a newer GCS never crashes an older console. Of a fleet survey the table shows the track's
+coverage and line states and, once the GCS puts the survey's bathymetry summary
+(:func:`gcs.operator.depth.check_bathymetry`), the data coverage: the share of the area's cells
+with IHO S-44 compliant data, and the least depth; the live grid's tiles are the web console's
+(:mod:`gcs.operator.web.feed`) and are only counted here. The fields read are listed in
 :mod:`gcs.schemas`. When the fleet shows no vessel, :meth:`FleetView.saw_fleets` takes the
 vessel keys of every fleet on the bus (the caller's sweep of ``oceano/*/vessel/*/alive``)
 so the table can say which fleets are there: a console started with the wrong ``--fleet``
@@ -44,6 +48,12 @@ from gcs.bus.keys import (
     parse_gcs_alive_key,
     parse_survey_key,
     parse_vessel_key,
+)
+from gcs.operator.depth import (
+    DepthPayloadError,
+    check_bathymetry,
+    parse_bathymetry_key,
+    parse_grid_key,
 )
 from gcs.schemas import SCHEMAS, SURVEY_SCHEMAS
 from gcs.vessel_id import network_of
@@ -128,6 +138,13 @@ def fleets_on_bus(keys: Iterable[str]) -> dict[str, int]:
 MAX_SURVEYS = 16
 
 
+def parse_fleet_survey_key(key: str) -> tuple[str, str, str] | None:
+    """``(fleet, id, kind)`` of a survey's ``plan``, ``lines``, ``coverage`` or ``bathymetry`` key
+    (:func:`gcs.bus.keys.parse_survey_key`, :func:`gcs.operator.depth.parse_bathymetry_key`); None
+    for any other key (a grid tile's included: :func:`gcs.operator.depth.parse_grid_key`)."""
+    return parse_survey_key(key) or parse_bathymetry_key(key)
+
+
 class FleetView:
     """Latest state, path, link and presence of every vessel of one fleet.
 
@@ -152,8 +169,11 @@ class FleetView:
         self.presence_known = False
         #: Vessels per other fleet on the bus (:meth:`saw_fleets`); None until asked.
         self.other_fleets: dict[str, int] | None = None
-        #: Fleet surveys: id -> kind (plan, lines, coverage) -> latest payload.
+        #: Fleet surveys: id -> kind (plan, lines, coverage, bathymetry) -> latest payload (the
+        #: bathymetry summary as :func:`gcs.operator.depth.check_bathymetry` returns it).
         self.surveys: dict[str, dict[str, dict]] = {}
+        #: Grid tiles of this fleet's surveys received (kept by the web console, not here).
+        self.grid_tiles_seen = 0
         #: The GCS processes' claims on the bus, each network's owner now and its last one.
         self.claims: set[Claim] = set()
         self.owned: dict[int, Claim] = {}
@@ -174,9 +194,15 @@ class FleetView:
         smaller stamp than the one held is older (a late query reply racing a newer put)
         and is ignored. Returns whether the payload was applied.
         """
-        survey = parse_survey_key(key)
+        survey = parse_fleet_survey_key(key)
         if survey is not None and survey[0] == self.fleet:
             return self._apply_survey(survey[1], survey[2], payload)
+        tile = parse_grid_key(key)
+        if tile is not None and tile[0] == self.fleet:
+            # The live grid's tiles are the web console's (gcs.operator.web.feed, which keeps them);
+            # this table shows the grid's summary (bathymetry) and counts the tiles that came.
+            self.grid_tiles_seen += 1
+            return False
         parsed = parse_vessel_key(key)
         if parsed is None or parsed[0] != self.fleet or parsed[2] not in KINDS:
             self.ignored["foreign_key"] += 1
@@ -202,7 +228,13 @@ class FleetView:
         return True
 
     def _apply_survey(self, sid: str, kind: str, payload: Any) -> bool:
-        if not isinstance(payload, dict) or payload.get("schema") != SURVEY_SCHEMAS[kind]:
+        if kind == "bathymetry":
+            try:
+                payload = check_bathymetry(payload, sid)
+            except DepthPayloadError as exc:
+                self.ignored[exc.reason] += 1
+                return False
+        elif not isinstance(payload, dict) or payload.get("schema") != SURVEY_SCHEMAS[kind]:
             self.ignored[
                 f"schema:{payload.get('schema') if isinstance(payload, dict) else None}"
             ] += 1
@@ -216,7 +248,8 @@ class FleetView:
 
     def survey_lines(self) -> list[str]:
         """One line per survey: coverage %, line states (done/running/partial/pending), its
-        boats."""
+        boats; and, once the GCS puts the survey's bathymetry, a second: the data coverage %
+        (the share of the area's cells with S-44 compliant data, :meth:`data_line`)."""
         out = []
         for sid in sorted(self.surveys):
             got = self.surveys[sid]
@@ -234,7 +267,22 @@ class FleetView:
                 else ""
             )
             out.append(f"survey {sid}: {_fmt(cov, '.1f')} % covered; lines {states}{who}")
+            if got.get("bathymetry") is not None:
+                out.append(self.data_line(got["bathymetry"]))
         return out
+
+    @staticmethod
+    def data_line(b: dict) -> str:
+        """``  data coverage 87.3 % (S-44 1a: 1231 of 1410 cells compliant, 1300 with data);
+        least depth 2.41 m`` of a checked bathymetry summary."""
+        least = b["least_depth_m"]
+        where = b["least_depth_xy_m"]
+        at = "" if where is None else f" at x {where[0]:.1f} m, y {where[1]:.1f} m"
+        return (
+            f"  data coverage {100.0 * b['compliant_share']:.1f} % (S-44 {b['order']}: "
+            f"{b['compliant']} of {b['cells']} cells compliant, {b['with_data']} with data); "
+            f"least depth {_fmt(least, '.2f')} m{at}"
+        )
 
     def liveliness(self, key: str, alive: bool) -> bool:
         """A liveliness token ``vessel/<vessel>/alive`` appeared (True) or went (False).

@@ -16,18 +16,29 @@ message a browser understands, a JSON object with a type ``t``:
 - ``owners`` (``owners``: network -> the name of the GCS that owns it now, ``stride``: vessel
   ids per network, when several GCS
   share the mesh, :mod:`gcs.bus.claims`); a takeover or an owner gone is an ``alert`` too,
-- ``survey`` (``id``: the survey, ``k``: ``plan``, ``lines`` or ``coverage``, ``d``: the bus
-  payload, :mod:`gcs.survey.record`'s compact form): the page draws the area, each line in its
-  state and the largest holidays, and lists the coverage.
+- ``survey`` (``id``: the survey, ``k``: ``plan``, ``lines``, ``coverage`` or ``bathymetry``,
+  ``d``: the bus payload, :mod:`gcs.survey.record`'s compact form; the bathymetry summary as
+  :func:`gcs.operator.depth.check_bathymetry` returns it): the page draws the area, each line in
+  its state and the largest holidays, and lists the coverage, the data coverage and least depth,
+- ``grid`` (``id``, ``tile`` ``[ti, tj]``, ``seq``, ``full``, ``cell_m``, ``origin``, ``order``,
+  ``cells``: the columns of the cells it lists, :meth:`gcs.operator.depth.TileUpdate.message`):
+  the survey's live depth grid, one tile at a time, checked and merged here
+  (:class:`gcs.operator.depth.DepthGrids`); a delta lists only the cells that changed, and the
+  snapshot sends every tile held as a ``full`` one.
 
 Each message comes with its coalescing key (:class:`gcs.operator.web.outbox.Outbox`):
 ``(kind, vessel)`` for the latest-value kinds (``("survey", id, kind)`` for a survey's), None for
-alerts. :meth:`WebFeed.snapshot` is everything a browser that (re)connects needs at once. The
+alerts; a grid tile's ``full`` message coalesces by tile (``("grid", id, ti, tj)``) and each delta
+has its own key (``("grid", id, ti, tj, seq)``): a browser's outbox never drops a delta in favour of
+another, and a newer full tile takes the place of an older one pending, ahead of the deltas queued
+after it, which the page then ignores as older (it applies a delta only above the tile's ``seq``).
+:meth:`WebFeed.snapshot` is everything a browser that (re)connects needs at once. The
 geofence test runs here, on the water polygon in the fleet's local frame (m), with shapely.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections import deque
@@ -37,8 +48,9 @@ from typing import Any
 import shapely
 
 from gcs.bus.client import GcsPresence, Received, VesselPresence, WatchEvent
-from gcs.bus.keys import parse_survey_key, parse_vessel_key
-from gcs.operator.console import ConsoleFeed, FleetView
+from gcs.bus.keys import parse_vessel_key
+from gcs.operator.console import ConsoleFeed, FleetView, parse_fleet_survey_key
+from gcs.operator.depth import DepthGrids, DepthPayloadError, check_tile, parse_grid_key
 from gcs.vessel_id import STRIDE
 
 Message = tuple[Hashable | None, dict]
@@ -92,6 +104,8 @@ class WebFeed:
         self.lost_alert_after_s = float(lost_alert_after_s)
         #: Vessels lost but not yet alerted: since when (wall s) and why.
         self._lost_pending: dict[int, tuple[float, str]] = {}
+        #: The surveys' live depth grids (what is dropped counts in the view's ``ignored``).
+        self.grids = DepthGrids(self.view.ignored)
 
     @property
     def fleet(self) -> str:
@@ -104,15 +118,19 @@ class WebFeed:
     def handle(self, event: WatchEvent, now_s: float) -> tuple[list[Message], list[str]]:
         """Apply one event at wall time ``now_s`` (s); returns the messages and the kinds to ask
         again."""
+        if isinstance(event, Received):
+            tile = parse_grid_key(event.key)
+            if tile is not None and tile[0] == self.fleet:
+                return self.tick(now_s) + self._grid(event, tile[1], tile[2], tile[3]), []
         applied = self.view.applied
         reaction = self.console.handle(event, now_s)
         out: list[Message] = self.tick(now_s)
         if (
             isinstance(event, Received)
             and self.view.applied != applied
-            and parse_survey_key(event.key)
+            and (survey := parse_fleet_survey_key(event.key)) is not None
         ):
-            _, sid, kind = parse_survey_key(event.key)  # applied: so a survey key of this fleet
+            _, sid, kind = survey  # applied: so a survey key of this fleet
             out.append(
                 (
                     ("survey", sid, kind),
@@ -154,6 +172,19 @@ class WebFeed:
                     vid, not event.alive, "its liveliness token was withdrawn", now_s
                 )
         return out, reaction.ask
+
+    def _grid(self, event: Received, sid: str, ti: int, tj: int) -> list[Message]:
+        """A grid tile of this fleet: checked, merged, and its message (none if dropped)."""
+        try:
+            update = check_tile(json.loads(event.data), sid, ti, tj)
+        except (ValueError, RecursionError) as exc:  # bad JSON, or DepthPayloadError
+            reason = exc.reason if isinstance(exc, DepthPayloadError) else "bad_json"
+            self.view.ignored[reason] += 1
+            return []
+        if not self.grids.apply(update, event.stamp):
+            return []
+        key = ("grid", sid, ti, tj) if update.full else ("grid", sid, ti, tj, update.seq)
+        return [(key, update.message())]
 
     def owners(self) -> dict:
         """The ``owners`` message: each network's owning GCS now (by name)."""
@@ -214,6 +245,7 @@ class WebFeed:
         for sid in sorted(self.view.surveys):
             for kind, payload in self.view.surveys[sid].items():
                 out.append({"t": "survey", "id": sid, "k": kind, "d": payload})
+        out += self.grids.snapshot()
         return out
 
     def _track(self, vid: int, state: dict) -> None:

@@ -262,7 +262,8 @@ class WebServer:
         return web.json_response(self.stats())
 
     def stats(self) -> dict:
-        """Counters: browsers, frames, coalesced and dropped messages, refused input, commands."""
+        """Counters: browsers, frames, coalesced and dropped messages, refused input, commands, the
+        bus payloads ignored (by reason) and the grid tiles held."""
         clients = list(self.clients)
         now = asyncio.get_running_loop().time()
         return {
@@ -277,6 +278,9 @@ class WebServer:
             "coalesced": self.counts["coalesced"] + sum(c.outbox.coalesced for c in clients),
             "vessels": len(self.feed.view.vessels),
             "can_command": self.feed.can_command,
+            #: Payloads from the bus dropped, by reason (wrong schema or shape, stale, bounds).
+            "ignored": dict(self.feed.view.ignored),
+            "grid_tiles": self.feed.grids.n_tiles,
         }
 
     def _logged_out(self, sid: str) -> None:

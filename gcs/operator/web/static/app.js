@@ -1,6 +1,8 @@
 // Oceano web console: the fleet on a plain SVG map, a table, alerts and commands, over one WebSocket.
 // Every position is the fleet's local ENU frame (metres, x east, y north) as the GCS publishes it;
 // headings are shown as compass degrees (0 = north, clockwise) from the payloads' ENU yaw (radians).
+// Three layers share the map's box: svg#base (the water), canvas#depth (the surveys' live depth grid:
+// thousands of cells, so pixels, not DOM nodes) and svg#map (everything else, and the mouse).
 "use strict";
 
 const TRACK_POINTS = 400;
@@ -9,9 +11,12 @@ const S = {
   fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false, user: null,
   vessels: new Map(), surveys: new Map(), owners: {}, nextId: 1, replies: new Map(), alerts: [], sound: false,
   view: { cx: 0, cy: 0, k: 1 }, fitted: false, drawing: null, frames: 0, dirty: true, ws: null,
+  // The surveys' live depth grids: survey id -> { cellM, origin, order, tiles: Map("ti_tj" -> tile) }.
+  grids: new Map(),
+  depth: { on: true, version: 0, key: "", bad: 0, old: 0, range: null, rangeKey: "" },
 };
 const $ = (id) => document.getElementById(id);
-const svg = $("map");
+const svg = $("map"), baseSvg = $("base");
 const esc = (s) => String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" }[c]));
 const num = (v) => (typeof v === "number" && isFinite(v) ? v : null);
 const fmt = (v, d) => (num(v) === null ? "-" : v.toFixed(d));
@@ -50,10 +55,12 @@ function handle(m) {
     case "link": vessel(m.v).link = m.d; break;
     case "alive": vessel(m.v).alive = m.alive; break;
     case "survey": {
-      if (!S.surveys.has(m.id)) S.surveys.set(m.id, { plan: null, lines: null, coverage: null });
+      if (!S.surveys.has(m.id)) S.surveys.set(m.id, { plan: null, lines: null, coverage: null, bathymetry: null });
       S.surveys.get(m.id)[m.k] = m.d; drawSurveys();
+      if (m.k === "bathymetry") S.depth.version += 1;
       break;
     }
+    case "grid": applyGrid(m); break;
     case "owners": S.owners = m.owners || {}; S.stride = m.stride || 1000; break;
     case "alert": addAlert(m); break;
     case "reply": showReply(m); break;
@@ -138,6 +145,10 @@ function fit() {
   const p = [];
   for (const v of S.vessels.values()) if (v.state && num(v.state.x_m) !== null) p.push([v.state.x_m, v.state.y_m]);
   if (S.map) p.push(...S.map.waypoints);
+  for (const g of S.grids.values()) {
+    const side = TILE * g.cellM;
+    for (const t of g.tiles.values()) p.push([t.ti * side, t.tj * side], [(t.ti + 1) * side, (t.tj + 1) * side]);
+  }
   if (!p.length) return false;
   const xs = p.map((q) => q[0]), ys = p.map((q) => q[1]);
   const [w, h] = size(), dx = Math.max(...xs) - Math.min(...xs), dy = Math.max(...ys) - Math.min(...ys);
@@ -160,11 +171,11 @@ function drawMap() {
   svg.setAttribute("viewBox", `0 0 ${w} ${h}`);
   if (!S.fitted) S.fitted = fit();
   const viewKey = `${w}x${h}|${S.view.cx}|${S.view.cy}|${S.view.k}`;
-  const out = [];
+  const out = [], base = [];
   if (S.map) {
     for (const poly of S.map.water) {
       const d = poly.map((ring) => "M" + pts(ring).replace(/ /g, " L") + " Z").join(" ");
-      out.push(`<path class="water" fill-rule="evenodd" d="${d}"/>`, `<path class="fence" d="${d}"/>`);
+      base.push(`<path class="water" fill-rule="evenodd" d="${d}"/>`); out.push(`<path class="fence" d="${d}"/>`);
     }
     for (const [x, y] of S.map.waypoints) { const [sx, sy] = toScreen(x, y); out.push(`<circle class="wp" cx="${sx}" cy="${sy}" r="3"/>`); }
   }
@@ -206,6 +217,10 @@ function drawMap() {
   }
   out.push(scaleBar(w, h));
   svg.innerHTML = out.join("");
+  const baseKey = `${viewKey}|${S.map ? S.map.name : ""}`;  // the water changes only with the view
+  if (baseSvg.dataset.key !== baseKey) {
+    baseSvg.setAttribute("viewBox", `0 0 ${w} ${h}`); baseSvg.innerHTML = base.join(""); baseSvg.dataset.key = baseKey;
+  }
 }
 
 // ------------------------------------------------------------------ surveys
@@ -228,6 +243,21 @@ function surveySvg(sid, sv) {
     }
   }
   if (sv.coverage && Array.isArray(sv.coverage.holidays)) for (const poly of sv.coverage.holidays) out.push(`<path class="holiday" d="${polyD(poly)}"/>`);
+  const b = sv.bathymetry;
+  if (b && S.depth.on) {
+    // Holidays of the data (cells without compliant data), as the GCS's grid finds them.
+    if (Array.isArray(b.holidays)) {
+      for (const h of b.holidays) {
+        if (h && Array.isArray(h.xy_m) && h.xy_m.length > 2) out.push(`<path class="dholiday" data-survey="${esc(sid)}" d="M${pts(h.xy_m).replace(/ /g, " L")} Z"/>`);
+      }
+    }
+    const xy = b.least_depth_xy_m;
+    if (Array.isArray(xy) && num(xy[0]) !== null && num(xy[1]) !== null && num(b.least_depth_m) !== null) {
+      const [a, c] = toScreen(xy[0], xy[1]);
+      out.push(`<g class="least" data-survey="${esc(sid)}"><circle cx="${a.toFixed(1)}" cy="${c.toFixed(1)}" r="4"/>` +
+        `<text x="${(a + 7).toFixed(1)}" y="${(c + 4).toFixed(1)}">${b.least_depth_m.toFixed(2)} m</text></g>`);
+    }
+  }
   return out;
 }
 
@@ -237,8 +267,191 @@ function drawSurveys() {
     const parts = ["done", "running", "partial", "pending"].filter((k) => counts[k]).map((k) => `${counts[k]} ${k}`);
     return `<li data-survey="${esc(sid)}" data-coverage="${esc(c.coverage_pct ?? "")}">survey ${esc(sid)}: ` +
       `${num(c.coverage_pct) === null ? "-" : c.coverage_pct.toFixed(1)} % covered${c.complete ? " (complete)" : ""}; ` +
-      `lines ${parts.join(", ") || "-"}${Array.isArray(c.boats) ? "; boats " + c.boats.map(esc).join(", ") : ""}</li>`;
+      `lines ${parts.join(", ") || "-"}${Array.isArray(c.boats) ? "; boats " + c.boats.map(esc).join(", ") : ""}` +
+      dataLine(sv.bathymetry) + "</li>";
   }).join("");
+}
+
+// The survey's data, as its bathymetry summary says: the share of the area's cells with S-44 compliant
+// data (the data coverage), the cells with data, the least depth found.
+function dataLine(b) {
+  if (!b || num(b.compliant_share) === null) return "";
+  const pct = 100 * b.compliant_share;
+  return `<div class="sdata" data-share="${esc(b.compliant_share)}">data coverage <b>${pct.toFixed(1)} %</b>` +
+    ` (S-44 ${esc(b.order)}: ${esc(b.compliant)} of ${esc(b.cells)} cells compliant); ${esc(b.with_data)} cells with data;` +
+    ` least depth ${num(b.least_depth_m) === null ? "-" : b.least_depth_m.toFixed(2) + " m"}` +
+    `${Array.isArray(b.holidays) ? "; " + b.holidays.length + " holiday" + (b.holidays.length === 1 ? "" : "s") : ""}</div>`;
+}
+
+// ------------------------------------------------------------------ depth layer
+// The GCS's live grid (gcs.operator.depth): tiles of 32 x 32 cells of the survey lattice; cell
+// (i, j) covers east [i·c, (i+1)·c), north [j·c, (j+1)·c) m, local ENU; in a tile k = j_local·32 + i_local.
+// Each tile is painted once into its own 32 x 32 px canvas (a pixel a cell) when it changes, and drawn
+// scaled onto the layer: an 8 000-cell grid is 8 images, whatever the zoom. Non-compliant cells are
+// hatched, fliers crossed, inconsistent cells boxed (in screen space, over the pixels).
+const TILE = 32, TILE_CELLS = TILE * TILE, MAX_TILES = 1024, MAX_GRIDS = 16;
+const COLS = ["depth_m", "u95_m", "hits", "min_m", "max_m", "ok", "flag"];
+// Viridis (perceptually uniform, readable in grey and by the colour-blind), run shallow (yellow) to
+// deep (violet): 17 stops of matplotlib's table, linear between them.
+const RAMP = ["#fde725", "#d8e219", "#addc30", "#84d44b", "#5ec962", "#3fbc73", "#28ae80", "#1fa088",
+  "#21918c", "#26828e", "#2c728e", "#33638d", "#3b528b", "#424086", "#472d7b", "#48186a", "#440154"];
+const LUT = (() => {
+  const rgb = RAMP.map((h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16))), out = new Uint8Array(256 * 3);
+  for (let n = 0; n < 256; n++) {
+    const f = (n / 255) * (rgb.length - 1), a = Math.min(Math.floor(f), rgb.length - 2), t = f - a;
+    for (let c = 0; c < 3; c++) out[n * 3 + c] = Math.round(rgb[a][c] + t * (rgb[a + 1][c] - rgb[a][c]));
+  }
+  return out;
+})();
+// The ramp's index of a depth (m) over the range [lo, hi] (clamped).
+const rampIndex = (d, lo, hi) => Math.max(0, Math.min(255, Math.round((255 * (d - lo)) / Math.max(hi - lo, 1e-6))));
+function depthColour(d) {
+  const r = S.depth.range; if (!r || num(d) === null) return null;
+  const n = rampIndex(d, r[0], r[1]); return [LUT[n * 3], LUT[n * 3 + 1], LUT[n * 3 + 2]];
+}
+const gridTiles = () => { let n = 0; for (const g of S.grids.values()) n += g.tiles.size; return n; };
+
+function newTile(ti, tj) {
+  const canvas = document.createElement("canvas"); canvas.width = TILE; canvas.height = TILE;
+  const depth = new Float32Array(TILE_CELLS).fill(NaN);
+  return { ti, tj, seq: -1, depth, u95: new Float32Array(TILE_CELLS), hits: new Int32Array(TILE_CELLS),
+           min: new Float32Array(TILE_CELLS), max: new Float32Array(TILE_CELLS), ok: new Uint8Array(TILE_CELLS),
+           flag: new Uint8Array(TILE_CELLS), canvas, paintKey: "", n: 0, bad: [], fliers: [], odd: [] };
+}
+
+// A grid message (the server checked it; the page still drops what it cannot draw, and counts it).
+function applyGrid(m) {
+  const c = m.cells, t = m.tile;
+  const good = typeof m.id === "string" && Array.isArray(t) && t.length === 2 && Number.isInteger(t[0]) && Number.isInteger(t[1]) &&
+    num(m.cell_m) !== null && m.cell_m > 0 && Number.isInteger(m.seq) && typeof m.full === "boolean" && c && Array.isArray(c.k) &&
+    c.k.length <= TILE_CELLS && COLS.every((n) => Array.isArray(c[n]) && c[n].length === c.k.length);
+  if (!good) { S.depth.bad += 1; return; }
+  let g = S.grids.get(m.id);
+  if (!g) {
+    if (S.grids.size >= MAX_GRIDS) { S.depth.bad += 1; return; }
+    g = { cellM: m.cell_m, origin: m.origin, order: m.order, tiles: new Map() }; S.grids.set(m.id, g);
+  }
+  g.cellM = m.cell_m; g.origin = m.origin; g.order = m.order;
+  const key = t[0] + "_" + t[1];
+  let tile = g.tiles.get(key);
+  if (!tile) {
+    if (gridTiles() >= MAX_TILES) { S.depth.bad += 1; return; }
+    tile = newTile(t[0], t[1]); g.tiles.set(key, tile);
+  } else if (!m.full && m.seq <= tile.seq) { S.depth.old += 1; return; }  // a delta older than the tile
+  if (m.full) { tile.depth.fill(NaN); tile.ok.fill(0); tile.flag.fill(0); tile.hits.fill(0); }
+  for (let n = 0; n < c.k.length; n++) {
+    const k = c.k[n], d = c.depth_m[n];
+    if (!Number.isInteger(k) || k < 0 || k >= TILE_CELLS || num(d) === null) { S.depth.bad += 1; continue; }
+    tile.depth[k] = d; tile.u95[k] = c.u95_m[n]; tile.hits[k] = c.hits[n]; tile.min[k] = c.min_m[n]; tile.max[k] = c.max_m[n];
+    tile.ok[k] = c.ok[n] ? 1 : 0; tile.flag[k] = c.flag[n] === 1 || c.flag[n] === 2 ? c.flag[n] : 0;
+  }
+  tile.seq = m.seq; tile.paintKey = ""; S.depth.version += 1;
+}
+
+// The colour range (m): the bathymetry summaries' depth range, else the cells'.
+function depthRange() {
+  let lo = Infinity, hi = -Infinity;
+  for (const sv of S.surveys.values()) {
+    const r = sv.bathymetry && sv.bathymetry.depth_range_m;
+    if (Array.isArray(r) && num(r[0]) !== null && num(r[1]) !== null) { lo = Math.min(lo, r[0]); hi = Math.max(hi, r[1]); }
+  }
+  if (lo > hi) {
+    for (const g of S.grids.values()) for (const t of g.tiles.values()) for (const d of t.depth) if (d === d) { lo = Math.min(lo, d); hi = Math.max(hi, d); }
+  }
+  return lo > hi ? null : [lo, hi];
+}
+
+function paintTile(tile, rangeKey) {
+  const [lo, hi] = S.depth.range, ctx = tile.canvas.getContext("2d"), img = ctx.createImageData(TILE, TILE), px = img.data;
+  tile.n = 0; tile.bad = []; tile.fliers = []; tile.odd = [];
+  for (let k = 0; k < TILE_CELLS; k++) {
+    const d = tile.depth[k]; if (d !== d) continue;  // NaN: no data
+    const n = rampIndex(d, lo, hi), at = ((TILE - 1 - (k >> 5)) * TILE + (k & 31)) * 4;  // row 0 is the tile's north edge
+    px[at] = LUT[n * 3]; px[at + 1] = LUT[n * 3 + 1]; px[at + 2] = LUT[n * 3 + 2]; px[at + 3] = 255;
+    tile.n += 1;
+    if (!tile.ok[k]) tile.bad.push(k);
+    if (tile.flag[k] === 1) tile.fliers.push(k); else if (tile.flag[k] === 2) tile.odd.push(k);
+  }
+  ctx.putImageData(img, 0, 0); tile.paintKey = rangeKey;
+}
+
+let hatch = null;
+function hatchPattern(ctx) {
+  if (hatch) return hatch;
+  const c = document.createElement("canvas"); c.width = 6; c.height = 6;
+  const h = c.getContext("2d"); h.strokeStyle = "rgba(20,20,20,0.75)"; h.lineWidth = 1.2;
+  h.beginPath(); h.moveTo(0, 6); h.lineTo(6, 0); h.moveTo(-1, 1); h.lineTo(1, -1); h.moveTo(5, 7); h.lineTo(7, 5); h.stroke();
+  hatch = ctx.createPattern(c, "repeat"); return hatch;
+}
+
+function drawDepth() {
+  const cv = $("depth"), [w, h] = size(), dpr = window.devicePixelRatio || 1;
+  const key = `${w}x${h}@${dpr}|${S.view.cx}|${S.view.cy}|${S.view.k}|${S.depth.on}|${S.depth.version}`;
+  if (key === S.depth.key) return;
+  S.depth.key = key;
+  const t0 = performance.now();
+  if (cv.width !== Math.round(w * dpr) || cv.height !== Math.round(h * dpr)) { cv.width = Math.round(w * dpr); cv.height = Math.round(h * dpr); }
+  const ctx = cv.getContext("2d");
+  ctx.setTransform(dpr, 0, 0, dpr, 0, 0); ctx.clearRect(0, 0, w, h); ctx.imageSmoothingEnabled = false;
+  S.depth.range = depthRange();
+  const r = S.depth.range, rangeKey = r ? r.join(",") : "";
+  let drawn = 0, tiles = 0, bad = 0, flagged = 0;
+  const hatched = new Path2D(), fliers = new Path2D(), odd = new Path2D();
+  if (S.depth.on && r) {
+    for (const g of S.grids.values()) {
+      const side = TILE * g.cellM, cp = g.cellM * S.view.k;
+      for (const t of g.tiles.values()) {
+        const [x0, y0] = toScreen(t.ti * side, (t.tj + 1) * side), px = side * S.view.k;  // the tile's north-west corner
+        if (x0 > w || y0 > h || x0 + px < 0 || y0 + px < 0) continue;
+        if (t.paintKey !== rangeKey) paintTile(t, rangeKey);
+        if (!t.n) continue;
+        const ax = Math.floor(x0), ay = Math.floor(y0);
+        ctx.drawImage(t.canvas, ax, ay, Math.max(1, Math.floor(x0 + px) - ax), Math.max(1, Math.floor(y0 + px) - ay));
+        drawn += t.n; tiles += 1; bad += t.bad.length; flagged += t.fliers.length + t.odd.length;
+        const at = (k) => [x0 + (k & 31) * cp, y0 + (TILE - 1 - (k >> 5)) * cp];
+        for (const k of t.bad) { const [a, b] = at(k); hatched.rect(a, b, cp, cp); }
+        for (const k of t.fliers) { const [a, b] = at(k); const m = Math.max(cp / 2, 3), cx = a + cp / 2, cy = b + cp / 2;
+          fliers.moveTo(cx - m, cy - m); fliers.lineTo(cx + m, cy + m); fliers.moveTo(cx + m, cy - m); fliers.lineTo(cx - m, cy + m); }
+        for (const k of t.odd) { const [a, b] = at(k); const m = Math.max(cp, 5); odd.rect(a + cp / 2 - m / 2, b + cp / 2 - m / 2, m, m); }
+      }
+    }
+    ctx.fillStyle = hatchPattern(ctx); ctx.fill(hatched);
+    ctx.lineWidth = 1; ctx.strokeStyle = "rgba(20,20,20,0.6)"; if (S.view.k * 5 >= 6) ctx.stroke(hatched);
+    ctx.lineWidth = 1.5; ctx.strokeStyle = "#e91e63"; ctx.stroke(fliers);
+    ctx.strokeStyle = "#ff6f00"; ctx.stroke(odd);
+  }
+  Object.assign(cv.dataset, { cells: drawn, tiles, noncompliant: bad, flagged, bad: S.depth.bad, old: S.depth.old,
+                              k: S.view.k, ms: (performance.now() - t0).toFixed(2) });
+  drawDepthLegend(r);
+}
+
+function drawDepthLegend(r) {
+  const box = $("depthlegend"), show = S.depth.on && !!r && gridTiles() > 0;
+  if (box.hidden === show) box.hidden = !show;
+  if (!show) return;
+  const bar = $("depthbar"), ctx = bar.getContext("2d");
+  for (let x = 0; x < bar.width; x++) {
+    const n = Math.round((255 * x) / (bar.width - 1)); ctx.fillStyle = `rgb(${LUT[n * 3]},${LUT[n * 3 + 1]},${LUT[n * 3 + 2]})`;
+    ctx.fillRect(x, 0, 1, bar.height);
+  }
+  const text = `${r[0].toFixed(1)} – ${r[1].toFixed(1)} m`, el = $("depthrange");
+  if (el.textContent !== text) { el.textContent = text; el.dataset.lo = r[0]; el.dataset.hi = r[1]; }
+  const orders = [...new Set([...S.grids.values()].map((g) => g.order))].filter(Boolean).map(esc).join(", ");
+  const note = `S-44 order ${orders || "-"}` + (S.map && [...S.grids.values()].some((g) => g.origin && S.map.origin &&
+    (Math.abs(g.origin.lat_deg - S.map.origin.lat_deg) > 1e-6 || Math.abs(g.origin.lon_deg - S.map.origin.lon_deg) > 1e-6))
+    ? " · the grid's origin is not the map's: cells are drawn in the grid's own frame" : "");
+  if ($("depthnote").textContent !== note) $("depthnote").textContent = note;
+}
+
+// The cell under a local ENU point (m), for the cursor's read-out.
+function cellAt(x, y) {
+  for (const [sid, g] of S.grids) {
+    const i = Math.floor(x / g.cellM), j = Math.floor(y / g.cellM), ti = Math.floor(i / TILE), tj = Math.floor(j / TILE);
+    const t = g.tiles.get(ti + "_" + tj); if (!t) continue;
+    const k = (j - tj * TILE) * TILE + (i - ti * TILE);
+    if (t.depth[k] === t.depth[k]) return { sid, i, j, depth: t.depth[k], u95: t.u95[k], hits: t.hits[k], ok: t.ok[k], flag: t.flag[k] };
+  }
+  return null;
 }
 
 // ------------------------------------------------------------------ table
@@ -318,11 +531,14 @@ $("drawsend").addEventListener("click", () => {
 $("drawcancel").addEventListener("click", () => { S.drawing = null; $("drawbar").hidden = true; S.dirty = true; });
 $("fit").addEventListener("click", () => { S.fitted = fit(); S.dirty = true; });
 $("sound").addEventListener("change", (e) => { S.sound = e.target.checked; });
+$("depthon").addEventListener("change", (e) => { S.depth.on = e.target.checked; S.dirty = true; });
 let drag = null;
 svg.addEventListener("mousedown", (e) => { drag = { x: e.clientX, y: e.clientY, moved: false }; });
 svg.addEventListener("mousemove", (e) => {
   const r = svg.getBoundingClientRect(), [x, y] = toWorld(e.clientX - r.left, e.clientY - r.top);
-  $("cursor").textContent = `x ${x.toFixed(1)} m, y ${y.toFixed(1)} m`;
+  const cell = S.depth.on ? cellAt(x, y) : null;
+  $("cursor").textContent = `x ${x.toFixed(1)} m, y ${y.toFixed(1)} m` + (cell ? ` · depth ${cell.depth.toFixed(2)} m ±${cell.u95.toFixed(2)}` +
+    ` (95 %), ${cell.hits} hits${cell.ok ? "" : ", not S-44"}${["", ", flier", ", inconsistent"][cell.flag]}` : "");
   if (drag && (Math.abs(e.clientX - drag.x) + Math.abs(e.clientY - drag.y) > 3 || drag.moved)) {
     S.view.cx -= (e.clientX - drag.x) / S.view.k; S.view.cy += (e.clientY - drag.y) / S.view.k;
     drag = { x: e.clientX, y: e.clientY, moved: true }; S.dirty = true;
@@ -346,11 +562,11 @@ let lastTick = 0;
 function frame(ts) {
   if (S.dirty || ts - lastTick > 1000) {
     S.dirty = false; lastTick = ts;
-    drawMap(); drawTable(); $("clock").textContent = utcNow();
+    drawMap(); drawDepth(); drawTable(); $("clock").textContent = utcNow();
   }
   requestAnimationFrame(frame);
 }
 // For people at a console and for tests: the model and the way commands go out.
-window.oceano = { state: S, send, toScreen };
+window.oceano = { state: S, send, toScreen, depthColour, cellAt };
 connect();
 requestAnimationFrame(frame);
