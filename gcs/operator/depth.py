@@ -161,11 +161,17 @@ def _origin(payload: dict) -> tuple[float, float]:
     )
 
 
-def _column(cells: dict, name: str, n: int, integer: bool) -> np.ndarray:
+def _is_num_or_none(value: Any) -> bool:
+    return value is None or _is_num(value)
+
+
+def _column(cells: dict, name: str, n: int, integer: bool, unknown: bool = False) -> np.ndarray:
+    """``cells[name]`` as an array of ``n`` (``unknown``: null may stand for a value not known,
+    NaN in the array)."""
     values = cells.get(name)
-    test = _is_int if integer else _is_num
+    test = _is_int if integer else _is_num_or_none if unknown else _is_num
     if not (isinstance(values, list) and len(values) == n and all(test(v) for v in values)):
-        kind = "integers" if integer else "finite numbers"
+        kind = "integers" if integer else "finite numbers" + (" or null" if unknown else "")
         raise DepthPayloadError(
             "grid:cells",
             f"grid cells.{name}: must be a list of {n} {kind} (as long as cells.k), got "
@@ -215,7 +221,8 @@ def check_tile(payload: Any, survey: str, ti: int, tj: int) -> TileUpdate:
     Raises :class:`DepthPayloadError` if anything is off: the schema, the survey or tile that the
     key names, the lattice (32 cells a side, a cell size in (0, 100] m, an origin), the ``seq``,
     ``full``, or the cells (equal-length lists of at most 1024, distinct indices in [0, 1024),
-    finite depths in ±12 km, u95 >= 0, min <= depth <= max, hits >= 1, ok 0/1, flag 0/1/2).
+    finite depths in ±12 km, u95 >= 0, hits >= 1, ok 0/1, flag 0/1/2; ``u95_m``, ``min_m`` and
+    ``max_m`` may be null, not known).
     """
     if not isinstance(payload, dict):
         raise DepthPayloadError("not_object", f"grid tile: {type(payload).__name__}, not an object")
@@ -257,27 +264,29 @@ def check_tile(payload: Any, survey: str, ti: int, tj: int) -> TileUpdate:
             f"grid cells.k: indices must be distinct and in [0, {CELLS_PER_TILE}), got "
             f"[{ks.min()}, {ks.max()}] with {n - np.unique(ks).size} repeated",
         )
-    cols = {name: _column(cells, name, n, integer=False) for name in FLOAT_COLUMNS}
+    cols = {
+        name: _column(cells, name, n, integer=False, unknown=name != "depth_m")
+        for name in FLOAT_COLUMNS
+    }
     cols |= {name: _column(cells, name, n, integer=True) for name in INT_COLUMNS}
-    depth = cols["depth_m"]
-    bad = (
-        (np.abs(depth) > MAX_DEPTH_M)
-        | (cols["u95_m"] < 0)
-        | (cols["u95_m"] > MAX_DEPTH_M)
-        | (cols["min_m"] > depth)
-        | (cols["max_m"] < depth)
-        | (cols["hits"] < 1)
-        | ((cols["ok"] != 0) & (cols["ok"] != 1))
-        | ~np.isin(cols["flag"], FLAGS)
-    )
+    with np.errstate(invalid="ignore"):  # NaN (null) compares false: an unknown value passes
+        bad = (
+            (np.abs(cols["depth_m"]) > MAX_DEPTH_M)
+            | (np.abs(cols["min_m"]) > MAX_DEPTH_M)
+            | (np.abs(cols["max_m"]) > MAX_DEPTH_M)
+            | (cols["u95_m"] < 0)
+            | (cols["u95_m"] > MAX_DEPTH_M)
+            | (cols["hits"] < 1)
+            | ((cols["ok"] != 0) & (cols["ok"] != 1))
+            | ~np.isin(cols["flag"], FLAGS)
+        )
     if bad.any():
         at = int(np.flatnonzero(bad)[0])
         raise DepthPayloadError(
             "grid:cells",
             f"grid cell k={int(ks[at])}: "
             + ", ".join(f"{c}={cols[c][at].item()!r}" for c in (*FLOAT_COLUMNS, *INT_COLUMNS))
-            + " (depth within ±12 km, 0 <= u95, min <= depth <= max, hits >= 1, ok 0/1, "
-            "flag 0/1/2)",
+            + " (depths within ±12 km, 0 <= u95, hits >= 1, ok 0/1, flag 0/1/2)",
         )
     return TileUpdate(survey, ti, tj, int(seq), full, cell_m, origin, order, ks, cols)
 
@@ -285,7 +294,8 @@ def check_tile(payload: Any, survey: str, ti: int, tj: int) -> TileUpdate:
 def check_bathymetry(payload: Any, survey: str) -> dict:
     """The bathymetry summary of survey ``survey``, checked, as a new dict of only its known fields
     (holiday rings as ``[[x, y], ...]`` local ENU m, at most :data:`MAX_HOLIDAYS` polygons and
-    :data:`MAX_HOLIDAY_POINTS` vertices); ``least_depth_m``, ``least_depth_xy_m`` and
+    :data:`MAX_HOLIDAY_POINTS` vertices; ``holidays_count`` how many there are, the rings being
+    perhaps only the largest); ``least_depth_m``, ``least_depth_xy_m`` and
     ``depth_range_m`` may be None (no cell with data yet). Raises :class:`DepthPayloadError`."""
     if not isinstance(payload, dict):
         raise DepthPayloadError(
@@ -352,6 +362,10 @@ def check_bathymetry(payload: Any, survey: str) -> dict:
             )
         rings.append({"xy_m": [[float(p[0]), float(p[1])] for p in xy]})
     out["holidays"] = rings
+    # How many holidays there are: the payload may list only the largest.
+    out["holidays_count"] = (
+        _count(payload, "holidays_count", where) if "holidays_count" in payload else len(rings)
+    )
     return out
 
 
@@ -389,7 +403,8 @@ def _grid_message(
     cell_m, (lat, lon) = lattice
     cells: dict[str, list] = {"k": k.tolist()}
     for name in FLOAT_COLUMNS:
-        cells[name] = np.round(columns[name].astype(np.float64), 3).tolist()
+        values = np.round(columns[name].astype(np.float64), 3).tolist()
+        cells[name] = [None if v != v else v for v in values]  # NaN: not known
     for name in INT_COLUMNS:
         cells[name] = columns[name].tolist()
     return {

@@ -163,6 +163,11 @@ def test_a_tile_is_checked_into_arrays_and_its_message_lists_the_same_cells() ->
     assert msg["t"] == "grid" and msg["tile"] == [1, -1] and msg["cells"] == payload["cells"]
     hole_tile = check_tile(survey.tile_payload(1, 0), "s1", 1, 0)  # the holiday's 48 cells missing
     assert hole_tile.k.size == 1024 - 48
+    unknown = survey.tile_payload(1, -1)  # an uncertainty or a range not known: null, kept as such
+    unknown["cells"]["u95_m"][5] = unknown["cells"]["min_m"][6] = None
+    cells = check_tile(unknown, "s1", 1, -1).message()["cells"]
+    assert cells["u95_m"][5] is None and cells["min_m"][6] is None
+    assert cells["depth_m"] == unknown["cells"]["depth_m"]
 
 
 @pytest.mark.parametrize(
@@ -187,7 +192,9 @@ def test_a_tile_is_checked_into_arrays_and_its_message_lists_the_same_cells() ->
         (lambda p: p["cells"]["depth_m"].__setitem__(3, float("nan")), "grid:cells"),
         (lambda p: p["cells"]["hits"].__setitem__(3, True), "grid:cells"),
         (lambda p: p["cells"]["hits"].__setitem__(3, 0), "grid:cells"),
-        (lambda p: p["cells"]["min_m"].__setitem__(3, 99.0), "grid:cells"),
+        (lambda p: p["cells"]["min_m"].__setitem__(3, 13_000.0), "grid:cells"),
+        (lambda p: p["cells"]["u95_m"].__setitem__(3, -0.1), "grid:cells"),
+        (lambda p: p["cells"]["depth_m"].__setitem__(3, None), "grid:cells"),
         (lambda p: p["cells"]["flag"].__setitem__(3, 3), "grid:cells"),
         (lambda p: p["cells"]["ok"].__setitem__(3, 2), "grid:cells"),
         (lambda p: p["cells"].update(k=list(range(1025))), "grid:cells"),

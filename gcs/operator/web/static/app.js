@@ -277,10 +277,11 @@ function drawSurveys() {
 function dataLine(b) {
   if (!b || num(b.compliant_share) === null) return "";
   const pct = 100 * b.compliant_share;
+  const holidays = Number.isInteger(b.holidays_count) ? b.holidays_count : Array.isArray(b.holidays) ? b.holidays.length : null;
   return `<div class="sdata" data-share="${esc(b.compliant_share)}">data coverage <b>${pct.toFixed(1)} %</b>` +
     ` (S-44 ${esc(b.order)}: ${esc(b.compliant)} of ${esc(b.cells)} cells compliant); ${esc(b.with_data)} cells with data;` +
     ` least depth ${num(b.least_depth_m) === null ? "-" : b.least_depth_m.toFixed(2) + " m"}` +
-    `${Array.isArray(b.holidays) ? "; " + b.holidays.length + " holiday" + (b.holidays.length === 1 ? "" : "s") : ""}</div>`;
+    `${holidays === null ? "" : "; " + holidays + " holiday" + (holidays === 1 ? "" : "s")}</div>`;
 }
 
 // ------------------------------------------------------------------ depth layer
@@ -342,7 +343,8 @@ function applyGrid(m) {
   for (let n = 0; n < c.k.length; n++) {
     const k = c.k[n], d = c.depth_m[n];
     if (!Number.isInteger(k) || k < 0 || k >= TILE_CELLS || num(d) === null) { S.depth.bad += 1; continue; }
-    tile.depth[k] = d; tile.u95[k] = c.u95_m[n]; tile.hits[k] = c.hits[n]; tile.min[k] = c.min_m[n]; tile.max[k] = c.max_m[n];
+    tile.depth[k] = d; tile.u95[k] = num(c.u95_m[n]) ?? NaN; tile.hits[k] = c.hits[n];  // null: not known
+    tile.min[k] = num(c.min_m[n]) ?? NaN; tile.max[k] = num(c.max_m[n]) ?? NaN;
     tile.ok[k] = c.ok[n] ? 1 : 0; tile.flag[k] = c.flag[n] === 1 || c.flag[n] === 2 ? c.flag[n] : 0;
   }
   tile.seq = m.seq; tile.paintKey = ""; S.depth.version += 1;
@@ -537,7 +539,7 @@ svg.addEventListener("mousedown", (e) => { drag = { x: e.clientX, y: e.clientY, 
 svg.addEventListener("mousemove", (e) => {
   const r = svg.getBoundingClientRect(), [x, y] = toWorld(e.clientX - r.left, e.clientY - r.top);
   const cell = S.depth.on ? cellAt(x, y) : null;
-  $("cursor").textContent = `x ${x.toFixed(1)} m, y ${y.toFixed(1)} m` + (cell ? ` · depth ${cell.depth.toFixed(2)} m ±${cell.u95.toFixed(2)}` +
+  $("cursor").textContent = `x ${x.toFixed(1)} m, y ${y.toFixed(1)} m` + (cell ? ` · depth ${cell.depth.toFixed(2)} m ±${fmt(cell.u95, 2)}` +
     ` (95 %), ${cell.hits} hits${cell.ok ? "" : ", not S-44"}${["", ", flier", ", inconsistent"][cell.flag]}` : "");
   if (drag && (Math.abs(e.clientX - drag.x) + Math.abs(e.clientY - drag.y) > 3 || drag.moved)) {
     S.view.cx -= (e.clientX - drag.x) / S.view.k; S.view.cy += (e.clientY - drag.y) / S.view.k;
