@@ -193,6 +193,9 @@ def test_the_map_draws_the_live_depth_grid_its_legend_compliance_and_holidays(tm
             )
             draws.append(float(page.eval_on_selector("#depth", "e => e.dataset.ms")))
         print(f"depth layer redraw at new zooms, ms: {draws}")
+        zoomed = tmp_path / "depth-layer-zoomed.png"
+        page.locator("#mapbox").screenshot(path=str(zoomed))
+        print(f"depth layer screenshot, zoomed in 3x: {zoomed}")
         # A page that connects late gets the merged grid in the snapshot.
         late = browser.new_page(viewport={"width": 1400, "height": 760})
         late.on("pageerror", lambda exc: errors.append(str(exc)))
@@ -209,3 +212,50 @@ def test_the_map_draws_the_live_depth_grid_its_legend_compliance_and_holidays(tm
         assert _near(late.evaluate(PIXEL, _centre(PROBE)), after)
         assert late.inner_text("#depthrange") == f"{lo:.1f} – {hi:.1f} m"
         assert errors == []
+
+
+def test_the_terminal_console_prints_the_data_coverage_and_takes_the_tiles_quietly(tmp_path):
+    """``oceano console`` (the table, refreshed) against a GCS's router: the bathymetry summary
+    makes the survey's data coverage line; the grid's tiles are not counted as foreign payloads."""
+    import zenoh
+
+    from gcs.bus import BusConfig
+
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    survey = synthetic_survey()
+    b = survey.bathymetry()
+    log = tmp_path / "console.log"
+    with contextlib.ExitStack() as stack:
+        gcs = stack.enter_context(
+            oceano_process(
+                *["gcs", "--link", f"udpin:127.0.0.1:{free_udp_port()}"],
+                *["--zenoh-listen", endpoint, "--fleet", "sv"],
+                log=tmp_path / "gcs.log",
+            )
+        )
+        console = stack.enter_context(
+            oceano_process(
+                *["console", "--connect", endpoint, "--fleet", "sv", "--refresh", "0.5"],
+                log=log,
+            )
+        )
+        # The console's first table: the GCS's router is up and the console is on it.
+        wait_until(lambda: "oceano fleet 'sv'" in log.read_text(), "the console", [gcs, console])
+        session = stack.enter_context(
+            zenoh.open(BusConfig.client((endpoint,), fleet="sv").to_zenoh())
+        )
+
+        def put() -> bool:
+            session.put(survey.key(0, 0, "sv"), json.dumps(survey.tile_payload(0, 0)))
+            session.put("oceano/sv/survey/s1/bathymetry", json.dumps(b))
+            return "data coverage" in log.read_text()
+
+        wait_until(put, "the data coverage in the console's table", [gcs, console])
+        line = next(x for x in log.read_text().splitlines() if "data coverage" in x)
+        assert line == (
+            f"  data coverage {100 * b['compliant_share']:.1f} % (S-44 1a: {b['compliant']} of "
+            f"8192 cells compliant, {len(survey.cells)} with data); least depth "
+            f"{b['least_depth_m']:.2f} m at x {b['least_depth_xy_m'][0]:.1f} m, y "
+            f"{b['least_depth_xy_m'][1]:.1f} m"
+        )
+        assert "ignored" not in log.read_text()
