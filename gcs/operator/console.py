@@ -52,7 +52,6 @@ from gcs.bus.keys import (
 from gcs.operator.depth import (
     DepthPayloadError,
     check_bathymetry,
-    parse_bathymetry_key,
     parse_grid_key,
 )
 from gcs.schemas import SCHEMAS, SURVEY_SCHEMAS
@@ -142,7 +141,8 @@ def parse_fleet_survey_key(key: str) -> tuple[str, str, str] | None:
     """``(fleet, id, kind)`` of a survey's ``plan``, ``lines``, ``coverage`` or ``bathymetry`` key
     (:func:`gcs.bus.keys.parse_survey_key`, :func:`gcs.operator.depth.parse_bathymetry_key`); None
     for any other key (a grid tile's included: :func:`gcs.operator.depth.parse_grid_key`)."""
-    return parse_survey_key(key) or parse_bathymetry_key(key)
+    survey = parse_survey_key(key)
+    return None if survey is None or survey[2].startswith("grid/") else survey
 
 
 class FleetView:

@@ -30,11 +30,11 @@ from typing import Any, TypeGuard
 import numpy as np
 
 from dialect.soundings import CELL_INDEX_MAX
-from gcs.bus.keys import KEY_ROOT, is_fleet_name
+from gcs.bus.keys import grid_tile_of, is_fleet_name, parse_survey_key
 from gcs.errors import BusError
+from gcs.schemas import SCHEMA_SURVEY_BATHYMETRY as SCHEMA_BATHYMETRY
+from gcs.schemas import SCHEMA_SURVEY_GRID_TILE as SCHEMA_GRID_TILE
 
-SCHEMA_GRID_TILE = "oceano.survey.grid_tile/1"
-SCHEMA_BATHYMETRY = "oceano.survey.bathymetry/1"
 #: Cells along a tile's side.
 TILE_CELLS = 32
 CELLS_PER_TILE = TILE_CELLS * TILE_CELLS
@@ -75,39 +75,27 @@ class DepthPayloadError(BusError, ValueError):
 def parse_grid_key(key: str) -> tuple[str, str, int, int] | None:
     """Split ``oceano/<fleet>/survey/<id>/grid/<ti>_<tj>`` into ``(fleet, id, ti, tj)``; None for
     any other key (tile indices out of the lattice's range included)."""
-    parts = str(key).split("/")
+    survey = parse_survey_key(key)
+    tile = None if survey is None else grid_tile_of(survey[2])
     if (
-        len(parts) != 6
-        or parts[0] != KEY_ROOT
-        or parts[2] != "survey"
-        or parts[4] != "grid"
-        or not is_fleet_name(parts[1])
-        or not is_fleet_name(parts[3])
+        survey is None
+        or tile is None
+        or not (is_fleet_name(survey[0]) and is_fleet_name(survey[1]))
     ):
         return None
-    ti, sep, tj = parts[5].partition("_")
-    if not sep or not _is_int_text(ti) or not _is_int_text(tj):
-        return None
-    a, b = int(ti), int(tj)
+    a, b = tile
     if not (-TILE_INDEX_MAX <= a < TILE_INDEX_MAX and -TILE_INDEX_MAX <= b < TILE_INDEX_MAX):
         return None
-    return parts[1], parts[3], a, b
+    return survey[0], survey[1], a, b
 
 
 def parse_bathymetry_key(key: str) -> tuple[str, str, str] | None:
     """Split ``oceano/<fleet>/survey/<id>/bathymetry`` into ``(fleet, id, "bathymetry")``; None for
     any other key."""
-    parts = str(key).split("/")
-    if (
-        len(parts) != 5
-        or parts[0] != KEY_ROOT
-        or parts[2] != "survey"
-        or parts[4] != "bathymetry"
-        or not is_fleet_name(parts[1])
-        or not is_fleet_name(parts[3])
-    ):
+    survey = parse_survey_key(key)
+    if survey is None or survey[2] != "bathymetry" or not is_fleet_name(survey[0] + survey[1]):
         return None
-    return parts[1], parts[3], parts[4]
+    return survey
 
 
 def _is_int_text(text: str) -> bool:
