@@ -33,3 +33,11 @@ class RadioError(SimulatorError, ValueError):
 
 class RelayError(SimulatorError, OSError):
     """The UDP relay could not open or use an endpoint."""
+
+
+class SeabedFileError(SimulatorError, ValueError):
+    """A seabed file cannot be read as a seabed (format, variable, grid or CRS)."""
+
+
+class SoundingLogError(SimulatorError, ValueError):
+    """A sounding log is not one (magic, version, header) or was used outside its contract."""

@@ -1,0 +1,710 @@
+"""What a boat does with its soundings: logs every one, grids them on board, reports closed cells.
+
+A multibeam pings hundreds of soundings a second, far past a 9.6 kbps radio, so the boat does
+what survey vessels do: it **logs every sounding at full rate** (:class:`SoundingLog`, merged
+into the final chart after recovery), **grids them on board** into the survey's lattice
+(:class:`OnboardGrid`, :func:`dialect.soundings.cell_of`) and sends each cell's summary once the
+boat has left it (:class:`DepthReporter` → :class:`dialect.soundings.DepthReport`). Sans-IO: the
+log writes to a binary file object its owner opened; nothing here opens a file but the reader.
+
+A sounding's place is where the **boat believes** it is: its own navigation position and heading
+(local ENU, ENU yaw) with the beam's slant range and across-track angle (:func:`georeference`):
+``across = r·sin θ``, east ``x + across·sin ψ``, north ``y − across·cos ψ`` (starboard of
+heading ψ), depth ``r·cos θ + draft`` (m, positive down). The GCS's merge after recovery takes
+the same records and puts its fused track in place of the boat's pose.
+
+The sounding log
+----------------
+One file per boat, little-endian::
+
+    offset 0   8 bytes   magic b"OCSNDLOG"
+           8   u2        format version (1)
+          10   u2        0 (reserved)
+          12   u4        n, the length of the JSON metadata (bytes)
+          16   n bytes   JSON metadata, UTF-8: {"sysid", "origin": {"lat_deg", "lon_deg",
+                         "alt_m"}, "sonar": SonarSpec fields, "record_size", "fields", ...}
+                         padded with spaces to a multiple of 8 bytes from the file's start
+           h   records   SOUNDING_DTYPE, packed, 34 bytes each, to the end of the file
+
+Fields of a record (:data:`SOUNDING_DTYPE`): ``t_ms`` u4 (the ping's time on the vessel's boot
+clock, the telemetry's ``time_boot_ms``), ``beam`` u2, ``range_m`` f4 (slant range), ``angle_rad``
+f4 (across-track, + starboard), ``x_m``, ``y_m`` f4 (the boat's own navigation position, local
+ENU, m), ``heading_rad`` f4 (its ENU yaw), ``depth_m`` f4 (``range·cos(angle) + draft``),
+``temp_c`` f4 (water at the transducer). Beams without a return are not logged. A log cut short
+(power lost) reads up to its last whole record. The writer buffers ``chunk_records`` records
+(34 bytes each: 278 kB at the default 8192) and writes them in one call; ``max_records`` caps
+the file (a logger's disk), counting what it had to drop. At 64 beams, 10 Hz that is
+21.8 kB/s, 78 MB an hour.
+
+On-board gridding
+-----------------
+Per open cell the grid keeps the weighted sums of a local plane fit (weights ``w = 1/σ²`` from
+the sounder's noise model, coordinates about the cell's centre, depths about a reference):
+``Σw, Σwx, Σwy, Σwz, Σwx², Σwxy, Σwy², Σwxz, Σwyz, Σwz²``, the accepted hits and their min and
+max. These are additions: a ping updates all its cells at once.
+
+*Fliers.* First across the swath: a sounding is rejected if it lies farther than
+``max(k·σᵢ, floor_m + floor_frac·m)`` from the median ``m`` of its ping's five nearest beams (a
+linear trend, a slope, passes; a spike does not; a flier that would land in a cell of its own
+at the swath's edge is caught here). Then in the cell: its first ``seed_hits`` soundings are
+held back; their median ``m`` and MAD-scaled
+spread ``s = 1.4826·MAD`` seed the cell, and a sounding is accepted if ``|z − m| ≤ max(k·max(s,
+σᵢ), floor_m + floor_frac·m)`` (``k`` = 3, floor 0.1 m + 3 % of depth). After the seed, each new
+sounding is tested the same way against the cell's running weighted mean and spread (which
+carries the cell's real slope). Gross errors of 20 % of depth and more fail the floor.
+
+*Closing.* A cell closes when no sounding has touched it for ``idle_s`` (the boat has passed:
+at 2 m/s it is 4 m on), or has been open ``max_open_s`` (a boat holding station still reports),
+or when the cap ``max_open_cells`` forces out the least recently touched one.
+
+*The summary.* The depth at the cell's centre from a weighted least-squares plane
+``z = a + gₓx + g_y y`` with a weak prior on the slopes (1σ ``slope_prior``, 0.1 m/m) so that
+soundings along one line (a single-beam) give a mean across it rather than a wild slope:
+``depth_m = a``, ``σ² = [(XᵀWX + P)⁻¹]₀₀ · max(1, χ²/(n − 3))``. For a flat cell that is the
+weighted mean and its σᵢ/√n; where the residuals exceed the noise model the spread scales it up,
+as the contract asks (no less than the spread's); and the plane keeps a cell that the swath only
+grazed from taking the depth of its sounded corner (a mean is biased by slope × offset there,
+many times its own σ/√n).
+
+Bounded memory: the open cells' arrays are preallocated (``max_open_cells``), the reporter's
+queue is capped (``max_pending``), the log's buffer is one chunk.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from collections import deque
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+
+from dialect.soundings import CELL_INDEX_MAX, DEFAULT_CELL_M, CellSummary, DepthReport
+from simulator.errors import SimulatorParameterError, SoundingLogError
+from simulator.sonar import Ping, SonarSpec
+
+MAGIC = b"OCSNDLOG"
+VERSION = 1
+_HEAD = struct.Struct("<8sHHI")
+#: One sounding of the log (see the module's docstring), 34 bytes, packed, little-endian.
+SOUNDING_DTYPE = np.dtype(
+    [
+        ("t_ms", "<u4"),
+        ("beam", "<u2"),
+        ("range_m", "<f4"),
+        ("angle_rad", "<f4"),
+        ("x_m", "<f4"),
+        ("y_m", "<f4"),
+        ("heading_rad", "<f4"),
+        ("depth_m", "<f4"),
+        ("temp_c", "<f4"),
+    ]
+)
+
+SigmaModel = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def georeference(
+    range_m: np.ndarray,
+    angle_rad: np.ndarray,
+    x_m: np.ndarray | float,
+    y_m: np.ndarray | float,
+    heading_rad: np.ndarray | float,
+    draft_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Soundings' local ENU position and depth from a pose (m, ENU yaw rad) and their beams.
+
+    Returns ``(x_m, y_m, depth_m)``: ``across = range·sin(angle)`` to starboard of the heading,
+    depth ``range·cos(angle) + draft`` (m, positive down). Broadcasts over its arguments.
+    """
+    r = np.asarray(range_m, dtype=float)
+    a = np.asarray(angle_rad, dtype=float)
+    h = np.asarray(heading_rad, dtype=float)
+    across = r * np.sin(a)
+    return x_m + across * np.sin(h), y_m - across * np.cos(h), r * np.cos(a) + draft_m
+
+
+def ping_records(
+    t_ms: int, ping: Ping, x_m: float, y_m: float, heading_rad: float, draft_m: float
+) -> np.ndarray:
+    """A ping's returns as log records (:data:`SOUNDING_DTYPE`), with the boat's own pose.
+
+    ``t_ms`` is the ping's time on the vessel's boot clock; ``x_m``, ``y_m``, ``heading_rad`` the
+    boat's navigation pose then (local ENU m, ENU yaw rad). Beams without a return are left out.
+    """
+    ok = ping.valid
+    out = np.empty(int(ok.sum()), dtype=SOUNDING_DTYPE)
+    r = ping.range_m[ok]
+    a = ping.angle_rad[ok]
+    out["t_ms"] = t_ms
+    out["beam"] = ping.beam[ok]
+    out["range_m"] = r
+    out["angle_rad"] = a
+    out["x_m"] = x_m
+    out["y_m"] = y_m
+    out["heading_rad"] = heading_rad
+    out["depth_m"] = r * np.cos(a) + draft_m
+    out["temp_c"] = ping.temp_c
+    return out
+
+
+# --- the log -----------------------------------------------------------------------------------
+
+
+class SoundingLog:
+    """Writes a sounding log (format in the module's docstring) to an opened binary file.
+
+    The header is written at once; records are buffered ``chunk_records`` at a time. The owner
+    calls :meth:`flush` (or uses the log as a context manager) and closes the file itself.
+
+    Parameters
+    ----------
+    file : binary file object
+        Opened for writing, positioned at its start.
+    sysid : int
+    origin : mapping
+        The mission origin: ``lat_deg``, ``lon_deg`` (and ``alt_m``), degrees / m.
+    spec : SonarSpec
+    chunk_records : int
+    max_records : int, optional
+        At most this many records in the file; later ones are counted in :attr:`dropped`.
+    extra : mapping, optional
+        More JSON-able metadata (a boot time, a vessel name).
+    """
+
+    def __init__(
+        self,
+        file: BinaryIO,
+        *,
+        sysid: int,
+        origin: Mapping[str, float],
+        spec: SonarSpec,
+        chunk_records: int = 8192,
+        max_records: int | None = None,
+        extra: Mapping[str, object] | None = None,
+    ) -> None:
+        if chunk_records < 1:
+            raise SimulatorParameterError(f"chunk_records = {chunk_records!r}: must be >= 1")
+        if max_records is not None and max_records < 0:
+            raise SimulatorParameterError(f"max_records = {max_records!r}: must be >= 0")
+        self._file = file
+        self._buf = np.empty(chunk_records, dtype=SOUNDING_DTYPE)
+        self._used = 0
+        self.max_records = max_records
+        self.records = 0  # accepted into the log (written or buffered)
+        self.dropped = 0
+        meta: dict[str, object] = {
+            "sysid": int(sysid),
+            "origin": {k: float(v) for k, v in origin.items()},
+            "sonar": spec.to_json(),
+            "record_size": SOUNDING_DTYPE.itemsize,
+            "fields": [[name, SOUNDING_DTYPE[name].str] for name in SOUNDING_DTYPE.names or ()],
+        }
+        if extra:
+            meta.update(extra)
+        body = json.dumps(meta, separators=(",", ":"), sort_keys=True).encode("utf-8")
+        pad = -(_HEAD.size + len(body)) % 8
+        body += b" " * pad
+        head = _HEAD.pack(MAGIC, VERSION, 0, len(body)) + body
+        file.write(head)
+        self.bytes_written = len(head)
+
+    def append(self, records: np.ndarray) -> None:
+        """Log ``records`` (:data:`SOUNDING_DTYPE`), writing whole chunks as the buffer fills."""
+        if records.dtype != SOUNDING_DTYPE:
+            raise SoundingLogError(f"records have dtype {records.dtype}: need SOUNDING_DTYPE")
+        if self.max_records is not None:
+            room = max(self.max_records - self.records, 0)
+            if records.size > room:
+                self.dropped += records.size - room
+                records = records[:room]
+        self.records += records.size
+        pos = 0
+        while pos < records.size:
+            take = min(records.size - pos, self._buf.size - self._used)
+            self._buf[self._used : self._used + take] = records[pos : pos + take]
+            self._used += take
+            pos += take
+            if self._used == self._buf.size:
+                self._write()
+
+    def _write(self) -> None:
+        data = self._buf[: self._used].tobytes()
+        self._file.write(data)
+        self.bytes_written += len(data)
+        self._used = 0
+
+    def flush(self) -> None:
+        """Write what is buffered and flush the file object."""
+        if self._used:
+            self._write()
+        self._file.flush()
+
+    def __enter__(self) -> SoundingLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.flush()
+
+
+def read_sounding_log(path: str | Path) -> tuple[dict[str, Any], np.ndarray]:
+    """A sounding log's metadata and its records (memory-mapped, read-only, whole records only).
+
+    Raises
+    ------
+    SoundingLogError
+        Not a sounding log (magic), a version this reader does not know, a broken header.
+    """
+    p = Path(path)
+    with p.open("rb") as fh:
+        head = fh.read(_HEAD.size)
+        if len(head) < _HEAD.size:
+            raise SoundingLogError(f"sounding log {str(p)!r}: {len(head)} bytes, no header")
+        magic, version, _, n = _HEAD.unpack(head)
+        if magic != MAGIC:
+            raise SoundingLogError(f"sounding log {str(p)!r}: magic {magic!r}, need {MAGIC!r}")
+        if version != VERSION:
+            raise SoundingLogError(f"sounding log {str(p)!r}: version {version}, know {VERSION}")
+        body = fh.read(n)
+    if len(body) < n:
+        raise SoundingLogError(f"sounding log {str(p)!r}: header cut short ({len(body)} of {n})")
+    try:
+        meta = json.loads(body.decode("utf-8"))
+    except ValueError as exc:
+        raise SoundingLogError(f"sounding log {str(p)!r}: metadata is not JSON: {exc}") from exc
+    if meta.get("record_size") != SOUNDING_DTYPE.itemsize:
+        raise SoundingLogError(
+            f"sounding log {str(p)!r}: record_size {meta.get('record_size')!r}, "
+            f"need {SOUNDING_DTYPE.itemsize}"
+        )
+    offset = _HEAD.size + n
+    count = (p.stat().st_size - offset) // SOUNDING_DTYPE.itemsize
+    if count == 0:
+        return meta, np.empty(0, dtype=SOUNDING_DTYPE)
+    records = np.memmap(p, dtype=SOUNDING_DTYPE, mode="r", offset=offset, shape=(count,))
+    return meta, records
+
+
+# --- on-board gridding -------------------------------------------------------------------------
+
+#: The swath despike's window: a sounding against the median of this many neighbouring beams.
+_DESPIKE_BEAMS = 5
+# Columns of the per-cell sums (x, y about the cell centre; z about the cell's reference).
+_SW, _SX, _SY, _SZ, _SXX, _SXY, _SYY, _SXZ, _SYZ, _SZZ = range(10)
+
+
+class OnboardGrid:
+    """The boat's running grid of its soundings on the survey lattice (see the module docstring).
+
+    Parameters
+    ----------
+    cell_m : float
+        The lattice's cell size (m), from the survey plan.
+    sigma_model : callable
+        ``σ_m = sigma_model(depth_m, angle_rad)``: a sounding's 1σ depth noise (the sounder's
+        spec, e.g. :meth:`SonarSpec.sigma_m`).
+    idle_s, max_open_s : float
+        Close a cell untouched this long / open this long (s).
+    max_open_cells : int
+        Cap on open cells; beyond it the least recently touched is closed early.
+    seed_hits : int
+        Soundings held back to seed a cell's flier test.
+    reject_k, floor_m, floor_frac : float
+        The flier test: reject beyond ``max(k·max(spread, σᵢ), floor_m + floor_frac·depth)``.
+    slope_prior : float
+        1σ of the plane's slopes before the soundings (m/m).
+    """
+
+    def __init__(
+        self,
+        cell_m: float = DEFAULT_CELL_M,
+        sigma_model: SigmaModel | None = None,
+        *,
+        idle_s: float = 2.0,
+        max_open_s: float = 30.0,
+        max_open_cells: int = 1024,
+        seed_hits: int = 6,
+        reject_k: float = 3.0,
+        floor_m: float = 0.1,
+        floor_frac: float = 0.03,
+        slope_prior: float = 0.1,
+    ) -> None:
+        if not cell_m > 0:
+            raise SimulatorParameterError(f"cell_m = {cell_m!r}: must be > 0")
+        if not (idle_s > 0 and max_open_s >= idle_s):
+            raise SimulatorParameterError(
+                f"idle_s = {idle_s!r}, max_open_s = {max_open_s!r}: need 0 < idle_s <= max_open_s"
+            )
+        if max_open_cells < 16:
+            raise SimulatorParameterError(f"max_open_cells = {max_open_cells!r}: must be >= 16")
+        if seed_hits < 1:
+            raise SimulatorParameterError(f"seed_hits = {seed_hits!r}: must be >= 1")
+        if not slope_prior > 0:
+            raise SimulatorParameterError(f"slope_prior = {slope_prior!r}: must be > 0")
+        self.cell_m = float(cell_m)
+        self.sigma_model: SigmaModel = SonarSpec().sigma_m if sigma_model is None else sigma_model
+        self.idle_ms = int(round(idle_s * 1000))
+        self.max_open_ms = int(round(max_open_s * 1000))
+        self.reject_k = reject_k
+        self.floor_m = floor_m
+        self.floor_frac = floor_frac
+        self._prior = 1.0 / slope_prior**2
+        c = max_open_cells
+        self._slot_of: dict[tuple[int, int], int] = {}
+        self._free = list(range(c - 1, -1, -1))
+        self._ij = np.zeros((c, 2), dtype=np.int64)
+        self._active = np.zeros(c, dtype=bool)
+        self._settled = np.zeros(c, dtype=bool)
+        self._zref = np.zeros(c)
+        self._acc = np.zeros((c, 10))
+        self._n = np.zeros(c, dtype=np.int64)
+        self._zmin = np.full(c, np.inf)
+        self._zmax = np.full(c, -np.inf)
+        self._first_ms = np.zeros(c, dtype=np.int64)
+        self._last_ms = np.zeros(c, dtype=np.int64)
+        self._seed = np.zeros((c, seed_hits, 4))  # z, dx, dy, σ
+        self._seed_n = np.zeros(c, dtype=np.int64)
+        self._forced: list[CellSummary] = []
+        self.nadir_m = math.nan
+        self.nadir_t_ms: int | None = None
+        self.soundings = 0  # taken in
+        self.accepted = 0
+        self.rejected = 0
+        self.off_lattice = 0
+        self.closed = 0
+        self.forced = 0
+
+    @property
+    def open_cells(self) -> int:
+        """How many cells are open."""
+        return len(self._slot_of)
+
+    # -- intake ----------------------------------------------------------------------------------
+
+    def add(self, records: np.ndarray) -> None:
+        """Take soundings (:data:`SOUNDING_DTYPE` records, the boat's own pose in them)."""
+        if records.size == 0:
+            return
+        x, y, z = georeference(
+            records["range_m"],
+            records["angle_rad"],
+            records["x_m"],
+            records["y_m"],
+            records["heading_rad"],
+        )
+        z = records["depth_m"].astype(float)
+        ang = records["angle_rad"].astype(float)
+        t = records["t_ms"].astype(np.int64)
+        ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
+        self.soundings += int(ok.sum())
+        sig = np.asarray(self.sigma_model(z, ang), dtype=float)
+        spike, dz = self._despike(t, records["beam"], z, sig, ok)
+        self.rejected += int(spike.sum())
+        # Place each sounding by its neighbours' depth: its own noise would move it along its beam.
+        shift = dz * np.tan(ang)
+        heading = records["heading_rad"].astype(float)
+        x = x + shift * np.sin(heading)
+        y = y - shift * np.cos(heading)
+        self._update_nadir(t[ok], z[ok], ang[ok])
+        c = self.cell_m
+        ci = np.floor(x / c)
+        cj = np.floor(y / c)
+        on = ok & (np.abs(ci) <= CELL_INDEX_MAX) & (np.abs(cj) <= CELL_INDEX_MAX)
+        self.off_lattice += int((ok & ~on).sum())
+        on &= ~spike
+        if not on.any():
+            return
+        ci, cj = ci[on].astype(np.int64), cj[on].astype(np.int64)
+        x, y, z, t, sig = x[on], y[on], z[on], t[on], sig[on]
+        dx = x - (ci + 0.5) * c
+        dy = y - (cj + 0.5) * c
+        key = (ci + 65_536) * 262_144 + (cj + 65_536)
+        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        slots = np.array(
+            [self._slot(int(ci[k]), int(cj[k]), int(t[k])) for k in first], dtype=np.int64
+        )
+        slot = slots[inv]
+        np.maximum.at(self._last_ms, slot, t)
+        settled = self._settled[slot]
+        if settled.any():
+            s = slot[settled]
+            zs = z[settled]
+            sg = sig[settled]
+            mean, spread = self._mean_spread(s)
+            tol = np.maximum(
+                self.reject_k * np.maximum(spread, sg), self.floor_m + self.floor_frac * mean
+            )
+            keep = np.abs(zs - mean) <= tol
+            self.rejected += int((~keep).sum())
+            self._accumulate(s[keep], dx[settled][keep], dy[settled][keep], zs[keep], sg[keep])
+        if not settled.all():
+            for s in np.unique(slot[~settled]):
+                m = slot == s
+                self._seed_more(int(s), z[m], dx[m], dy[m], sig[m])
+
+    def _despike(
+        self, t: np.ndarray, beam: np.ndarray, z: np.ndarray, sig: np.ndarray, ok: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Swath despike, and each sounding's depth as its ping's neighbouring beams see it.
+
+        Returns ``(spike, dz)``: which soundings lie farther than the flier tolerance from the
+        median of their ping's five nearest beams, and ``z_nb − z`` where ``z_nb`` is the depth
+        the neighbours give (the median of the two beams either side; at the swath's ends the
+        line through the next two), 0 where there is none.
+        """
+        spike = np.zeros(z.size, dtype=bool)
+        dz = np.zeros(z.size)
+        idx = np.flatnonzero(ok)
+        idx = idx[np.lexsort((beam[idx], t[idx]))]
+        bounds = np.flatnonzero(np.diff(t[idx])) + 1
+        w = _DESPIKE_BEAMS
+        for group in np.split(idx, bounds):
+            n = group.size
+            if n < w:
+                continue
+            zg = z[group]
+            windows = np.lib.stride_tricks.sliding_window_view(zg, w)
+            start = np.clip(np.arange(n) - w // 2, 0, n - w)
+            med = np.median(windows, axis=1)[start]
+            tol = np.maximum(self.reject_k * sig[group], self.floor_m + self.floor_frac * med)
+            bad = np.abs(zg - med) > tol
+            spike[group] = bad
+            nb = np.full(n, np.nan)
+            others = np.concatenate([windows[:, :2], windows[:, 3:]], axis=1)  # centre left out
+            nb[2 : n - 2] = np.median(others, axis=1)
+            nb[0], nb[1] = 2.0 * zg[1] - zg[2], 0.5 * (zg[0] + zg[2])
+            nb[-1], nb[-2] = 2.0 * zg[-2] - zg[-3], 0.5 * (zg[-1] + zg[-3])
+            near_bad = bad | np.convolve(bad, np.ones(5), mode="same").astype(bool)
+            dz[group] = np.where(near_bad | ~np.isfinite(nb), 0.0, nb - zg)
+        return spike, dz
+
+    def _update_nadir(self, t: np.ndarray, z: np.ndarray, ang: np.ndarray) -> None:
+        if t.size == 0:
+            return
+        latest = t == t.max()
+        k = int(np.argmin(np.where(latest, np.abs(ang), np.inf)))
+        if self.nadir_t_ms is None or int(t[k]) >= self.nadir_t_ms:
+            self.nadir_m = float(z[k])
+            self.nadir_t_ms = int(t[k])
+
+    def _slot(self, i: int, j: int, t_ms: int) -> int:
+        s = self._slot_of.get((i, j))
+        if s is not None:
+            return s
+        if not self._free:
+            active = np.flatnonzero(self._active)
+            oldest = int(active[np.argmin(self._last_ms[active])])
+            self._forced.extend(self._close(np.array([oldest])))
+            self.forced += 1
+        s = self._free.pop()
+        self._slot_of[(i, j)] = s
+        self._ij[s] = (i, j)
+        self._active[s] = True
+        self._settled[s] = False
+        self._acc[s] = 0.0
+        self._n[s] = 0
+        self._zmin[s] = np.inf
+        self._zmax[s] = -np.inf
+        self._first_ms[s] = t_ms
+        self._last_ms[s] = t_ms
+        self._seed_n[s] = 0
+        return s
+
+    def _mean_spread(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        acc = self._acc[s]
+        mz = acc[:, _SZ] / acc[:, _SW]
+        var = acc[:, _SZZ] / acc[:, _SW] - mz * mz
+        return self._zref[s] + mz, np.sqrt(np.maximum(var, 0.0))
+
+    def _accumulate(
+        self, s: np.ndarray, dx: np.ndarray, dy: np.ndarray, z: np.ndarray, sig: np.ndarray
+    ) -> None:
+        if s.size == 0:
+            return
+        w = 1.0 / (sig * sig)
+        dz = z - self._zref[s]
+        cols = np.stack(
+            [w, w * dx, w * dy, w * dz, w * dx * dx, w * dx * dy, w * dy * dy, w * dx * dz,
+             w * dy * dz, w * dz * dz],
+            axis=1,
+        )  # fmt: skip
+        np.add.at(self._acc, s, cols)
+        np.add.at(self._n, s, 1)
+        np.minimum.at(self._zmin, s, z)
+        np.maximum.at(self._zmax, s, z)
+        self.accepted += s.size
+
+    def _seed_more(
+        self, s: int, z: np.ndarray, dx: np.ndarray, dy: np.ndarray, sig: np.ndarray
+    ) -> None:
+        held = self._seed_n[s]
+        cap = self._seed.shape[1]
+        new = np.column_stack([z, dx, dy, sig])
+        if held + len(new) < cap:
+            self._seed[s, held : held + len(new)] = new
+            self._seed_n[s] = held + len(new)
+            return
+        self._settle(s, np.concatenate([self._seed[s, :held], new]))
+
+    def _settle(self, s: int, rows: np.ndarray) -> None:
+        """Seed cell ``s`` from ``rows`` (z, dx, dy, σ): median test, then the sums."""
+        z = rows[:, 0]
+        med = float(np.median(z))
+        spread = 1.4826 * float(np.median(np.abs(z - med)))
+        tol = np.maximum(
+            self.reject_k * np.maximum(spread, rows[:, 3]), self.floor_m + self.floor_frac * med
+        )
+        keep = np.abs(z - med) <= tol
+        self.rejected += int((~keep).sum())
+        self._zref[s] = med
+        self._settled[s] = True
+        self._seed_n[s] = 0
+        r = rows[keep]
+        self._accumulate(np.full(len(r), s), r[:, 1], r[:, 2], r[:, 0], r[:, 3])
+
+    # -- closing ---------------------------------------------------------------------------------
+
+    def poll(self, t_ms: int) -> list[CellSummary]:
+        """The cells closed by time ``t_ms`` (the boat's boot clock), oldest first."""
+        active = self._active
+        due = active & (
+            (t_ms - self._last_ms >= self.idle_ms) | (t_ms - self._first_ms >= self.max_open_ms)
+        )
+        out, self._forced = self._forced, []
+        if due.any():
+            s = np.flatnonzero(due)
+            out.extend(self._close(s[np.lexsort((s, self._last_ms[s]))]))
+        return out
+
+    def flush(self) -> list[CellSummary]:
+        """Close every open cell (the survey's end); oldest first."""
+        out, self._forced = self._forced, []
+        s = np.flatnonzero(self._active)
+        if s.size:
+            out.extend(self._close(s[np.lexsort((s, self._last_ms[s]))]))
+        return out
+
+    def _close(self, slots: np.ndarray) -> list[CellSummary]:
+        for s in slots:
+            if not self._settled[s] and self._seed_n[s] > 0:
+                self._settle(int(s), self._seed[s, : self._seed_n[s]].copy())
+        n = self._n[slots]
+        summaries: list[CellSummary] = []
+        has = n > 0
+        if has.any():
+            ss = slots[has]
+            depth, sigma = self._fit(ss)
+            for k, s in enumerate(ss):
+                i, j = (int(v) for v in self._ij[s])
+                summaries.append(
+                    CellSummary(
+                        i=i,
+                        j=j,
+                        depth_m=float(depth[k]),
+                        sigma_m=float(sigma[k]),
+                        hits=int(self._n[s]),
+                        min_m=float(self._zmin[s]),
+                        max_m=float(self._zmax[s]),
+                    )
+                )
+        for s in slots:
+            i, j = (int(v) for v in self._ij[s])
+            del self._slot_of[(i, j)]
+            self._active[s] = False
+            self._free.append(int(s))
+        self.closed += len(summaries)
+        return summaries
+
+    def _fit(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Plane fit at the cell centres of slots ``s``: depth (m) and its 1σ (m)."""
+        a = self._acc[s]
+        A = np.empty((len(s), 3, 3))
+        A[:, 0] = a[:, [_SW, _SX, _SY]]
+        A[:, 1] = a[:, [_SX, _SXX, _SXY]]
+        A[:, 2] = a[:, [_SY, _SXY, _SYY]]
+        b = a[:, [_SZ, _SXZ, _SYZ]]
+        Ap = A.copy()
+        Ap[:, 1, 1] += self._prior
+        Ap[:, 2, 2] += self._prior
+        cov = np.linalg.inv(Ap)
+        beta = np.einsum("kij,kj->ki", cov, b)
+        # χ² of the data about the plane: Σw(z − Xβ)² = Σwz² − 2βᵀb + βᵀAβ (A without the prior).
+        chi2 = a[:, _SZZ] - 2.0 * np.einsum("ki,ki->k", beta, b)
+        chi2 += np.einsum("ki,kij,kj->k", beta, A, beta)
+        n = self._n[s]
+        dof = np.maximum(n - 3, 1)
+        scale = np.where(n > 3, np.maximum(1.0, chi2 / dof), 1.0)
+        return self._zref[s] + beta[:, 0], np.sqrt(cov[:, 0, 0] * scale)
+
+
+# --- reports -----------------------------------------------------------------------------------
+
+
+class DepthReporter:
+    """Closed cells waiting for the radio, taken a frame at a time as :class:`DepthReport`.
+
+    A frame's ``time_boot_ms`` is when its last cell was closed (the time :meth:`push` was given),
+    or the time asked for when it carries none (a nadir-only frame). The queue holds at most
+    ``max_pending`` cells; beyond that the oldest go (:attr:`dropped`): the log keeps them all.
+    """
+
+    def __init__(self, cell_m: float = DEFAULT_CELL_M, max_pending: int = 4096) -> None:
+        if max_pending < 1:
+            raise SimulatorParameterError(f"max_pending = {max_pending!r}: must be >= 1")
+        self.cell_m = float(cell_m)
+        self._queue: deque[tuple[int, CellSummary]] = deque()
+        self.max_pending = max_pending
+        self.dropped = 0
+
+    @property
+    def pending(self) -> int:
+        """Cells waiting."""
+        return len(self._queue)
+
+    def push(self, t_ms: int, cells: list[CellSummary]) -> None:
+        """Queue cells closed at ``t_ms`` (the boat's boot clock)."""
+        for cell in cells:
+            self._queue.append((int(t_ms), cell))
+        over = len(self._queue) - self.max_pending
+        for _ in range(max(over, 0)):
+            self._queue.popleft()
+        self.dropped += max(over, 0)
+
+    def take_report(
+        self, t_ms: int, max_cells: int, nadir_m: float = math.nan, nadir_t_ms: int | None = None
+    ) -> DepthReport:
+        """The next frame: up to ``max_cells`` cells, oldest first, and the latest nadir depth.
+
+        ``nadir_age_ms`` is ``time_boot_ms − nadir_t_ms``, at least 0 (a nadir newer than the
+        frame's last cell is reported as fresh), and 0 with a NaN depth when there is none.
+        """
+        take = [self._queue.popleft() for _ in range(min(max(max_cells, 0), len(self._queue)))]
+        time_ms = take[-1][0] if take else int(t_ms)
+        if nadir_t_ms is None or not math.isfinite(nadir_m):
+            nadir, age = math.nan, 0
+        else:
+            nadir, age = float(nadir_m), max(0, time_ms - int(nadir_t_ms))
+        return DepthReport(
+            time_boot_ms=time_ms,
+            cell_m=self.cell_m,
+            nadir_m=nadir,
+            nadir_age_ms=age,
+            cells=tuple(c for _, c in take),
+        )
+
+
+__all__ = [
+    "MAGIC",
+    "SOUNDING_DTYPE",
+    "VERSION",
+    "DepthReporter",
+    "OnboardGrid",
+    "SigmaModel",
+    "SoundingLog",
+    "georeference",
+    "ping_records",
+    "read_sounding_log",
+]
