@@ -47,11 +47,18 @@ max. These are additions: a ping updates all its cells at once.
 ``max(k·σᵢ, floor_m + floor_frac·m)`` from the median ``m`` of its ping's five nearest beams (a
 linear trend, a slope, passes; a spike does not; a flier that would land in a cell of its own
 at the swath's edge is caught here). Then in the cell: its first ``seed_hits`` soundings are
-held back; their median ``m`` and MAD-scaled
-spread ``s = 1.4826·MAD`` seed the cell, and a sounding is accepted if ``|z − m| ≤ max(k·max(s,
-σᵢ), floor_m + floor_frac·m)`` (``k`` = 3, floor 0.1 m + 3 % of depth). After the seed, each new
-sounding is tested the same way against the cell's running weighted mean and spread (which
-carries the cell's real slope). Gross errors of 20 % of depth and more fail the floor.
+held back; their median ``m`` and MAD-scaled spread ``s = 1.4826·MAD`` seed the cell, and a
+sounding is accepted if ``|z − m| ≤ max(k·max(s, σᵢ), floor_m + floor_frac·m)`` (``k`` = 3,
+floor 0.1 m + 3 % of depth). After the seed, each new sounding is tested the same way against
+the cell's running weighted mean and spread (which carries the cell's real slope). Gross errors
+of 20 % of depth and more fail the floor.
+
+*Where a sounding sits, for the fit.* A sounding's range noise moves it along its beam: deeper
+and farther out together (by ``cot θ``: 0.58 m of depth per metre at 60°). A plane fitted to
+such points takes that for a slope, and on a cell grazed by the outer beams extrapolates it to
+the centre (0.5 m errors against a 0.03 m σ). So the grid places each sounding by the depth its
+ping's neighbouring beams give there (the median of two beams either side, a line through the
+next two at the swath's ends), which holds no noise of its own; the depth stays its own.
 
 *Closing.* A cell closes when no sounding has touched it for ``idle_s`` (the boat has passed:
 at 2 m/s it is 4 m on), or has been open ``max_open_s`` (a boat holding station still reports),
@@ -64,7 +71,12 @@ soundings along one line (a single-beam) give a mean across it rather than a wil
 weighted mean and its σᵢ/√n; where the residuals exceed the noise model the spread scales it up,
 as the contract asks (no less than the spread's); and the plane keeps a cell that the swath only
 grazed from taking the depth of its sounded corner (a mean is biased by slope × offset there,
-many times its own σ/√n).
+many times its own σ/√n). Where the soundings span no width (one beam's line along a grazed
+cell, a single-beam's track) the prior holds that slope at 0 and its 1σ adds
+``slope_prior × offset`` to σ: such a cell is stated conservatively, never over-confidently.
+What a plane cannot see is the seabed's curvature inside a cell: the fit gives the cell's
+mean depth, which differs from the depth at its centre by about ``∇²d · c²/24`` (0.03 m on the
+Limfjord channel's sides at 5 m cells), not in σ.
 
 Bounded memory: the open cells' arrays are preallocated (``max_open_cells``), the reporter's
 queue is capped (``max_pending``), the log's buffer is one chunk.
