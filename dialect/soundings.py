@@ -37,10 +37,13 @@ def cell_centre(i: int, j: int, cell_m: float = DEFAULT_CELL_M) -> tuple[float, 
 class CellSummary:
     """One cell's soundings as a boat gridded them when it left the cell.
 
-    ``depth_m`` is the mean of the soundings the boat accepted (fliers rejected on board),
-    ``sigma_m`` the 1σ uncertainty of that mean (the sounder's per-sounding uncertainty over
-    √hits, and no less than the spread's), ``min_m``/``max_m`` the shallowest and deepest
-    accepted sounding, ``hits`` how many were accepted (≥ 1). All depths m, positive down.
+    ``depth_m`` is the depth at the cell's centre from the soundings the boat accepted (fliers
+    rejected on board), by a weighted plane fit: a plain mean is biased on a slope where the
+    swath grazes the cell (:class:`simulator.vehicle.soundings.OnboardGrid`); ``sigma_m`` the 1σ
+    uncertainty of that depth (the sounder's per-sounding uncertainty over √hits on a flat,
+    well-covered cell, scaled up by the residuals' spread), ``min_m``/``max_m`` the shallowest
+    and deepest accepted sounding, ``hits`` how many were accepted (≥ 1). All depths m,
+    positive down.
     """
 
     i: int
