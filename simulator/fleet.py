@@ -17,16 +17,19 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Protocol
+from typing import BinaryIO, Protocol
 
 import numpy as np
 
+from dialect.soundings import DEFAULT_CELL_M
 from planner import GeoOrigin, Mission, plan_mission
 from simulator.boat import BoatLog, Fleet
 from simulator.clock import PacedClock
 from simulator.errors import SimulatorParameterError
 from simulator.guidance import GuidanceParams
 from simulator.sensors import SensorParams
+from simulator.sonar import SeabedLike, SonarSpec
+from simulator.sounder import BoatSounder
 from simulator.vehicle import BoatState, VehicleConfig, VehicleCore
 from simulator.vehicle.state import Following
 
@@ -75,6 +78,16 @@ class SimFleet:
     log : bool
         Keep the true track of every tick (:meth:`truth`); it grows with the run (~1.5 kB a 5 Hz
         tick for 12 boats), so a run of days goes without.
+    seabed : SeabedLike, optional
+        The sea floor (:mod:`simulator.seabed`); with ``sonar``, every boat carries that
+        echosounder (:class:`simulator.sounder.BoatSounder`): its closed cells go to its vehicle
+        core's OCEANO_DEPTH_CELLS frames (:meth:`VehicleCore.queue_depth`).
+    sonar : SonarSpec, optional
+    sounding_log : callable, optional
+        ``sounding_log(sysid)`` opens the binary file a boat's full-rate sounding log goes to
+        (:class:`simulator.vehicle.soundings.SoundingLog`); None: no logs.
+    cell_m : float
+        The survey lattice's cell size the boats grid on (m).
     """
 
     def __init__(
@@ -97,6 +110,10 @@ class SimFleet:
         utc_at_boot_s: float | None = None,
         switch_on_s: Sequence[float] | None = None,
         log: bool = True,
+        seabed: SeabedLike | None = None,
+        sonar: SonarSpec | None = None,
+        sounding_log: Callable[[int], BinaryIO] | None = None,
+        cell_m: float = DEFAULT_CELL_M,
     ) -> None:
         if n_boats < 1:
             raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
@@ -151,6 +168,22 @@ class SimFleet:
             self.fleet.followers[i] = core.guidance  # the fleet's loop now runs through the vehicle
             core.state = self._state(i)
             self.cores.append(core)
+        # Each boat's echosounder over the seabed (simulator.sounder), with its full-rate log in
+        # the file ``sounding_log(sysid)`` opens (the owner's: this module opens nothing).
+        self.sounders: list[BoatSounder] = []
+        if sonar is not None and seabed is not None:
+            self.sounders = [
+                BoatSounder(
+                    core.sysid,
+                    sonar,
+                    seabed,
+                    origin,
+                    seed=seed,
+                    cell_m=cell_m,
+                    log_file=None if sounding_log is None else sounding_log(core.sysid),
+                )
+                for core in self.cores
+            ]
         if mission is not None:
             from planner import to_geodetic
 
@@ -187,10 +220,43 @@ class SimFleet:
         )
 
     def step(self) -> None:
-        """One control tick of the physics; every core observes its boat."""
+        """One control tick of the physics; every core observes its boat (and its sounder pings
+        the seabed: its closed cells go to the core's depth frames)."""
+        t0, true = self.fleet.t_s, self.fleet.x.copy()
         readings = self.fleet.step()
         for i, core in enumerate(self.cores):
             core.observe(readings.reading(i), self._state(i))
+        if self.sounders:
+            self._sound(t0, true)
+
+    def _sound(self, t0_s: float, true: np.ndarray) -> None:
+        nav, t1 = self.fleet.nav, self.fleet.t_s
+        for i, (core, sounder) in enumerate(zip(self.cores, self.sounders)):
+            if not self.on(i, t0_s):
+                continue
+            x, y, v, th, om = (float(a) for a in true[i])
+            report = sounder.step(
+                t0_s,
+                t1,
+                (x, y, v * np.cos(th), v * np.sin(th), th, om),
+                (
+                    float(nav.position[i, 0]),
+                    float(nav.position[i, 1]),
+                    float(nav.velocity[i, 0]),
+                    float(nav.velocity[i, 1]),
+                    float(nav.theta[i]),
+                ),
+                core.boot_s,
+            )
+            if report is not None:
+                core.queue_depth(report, t1)
+
+    def finish_soundings(self) -> None:
+        """The run's end: every boat's open cells closed and queued, its log flushed."""
+        for core, sounder in zip(self.cores, self.sounders):
+            report = sounder.finish(self.fleet.t_s, core.boot_s)
+            if report is not None:
+                core.queue_depth(report, self.fleet.t_s)
 
     def advance_to(self, t_s: float) -> None:
         """Step the physics until its time reaches ``t_s``."""

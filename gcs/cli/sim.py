@@ -96,6 +96,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "simulated day); not with --truth-out or --plot",
     )
     parser.add_argument(
+        "--seabed",
+        metavar="FILE",
+        help="the sea floor under the boats, and an echosounder on each: a GeoTIFF (one band, "
+        "depth m positive down, any CRS it states), netCDF-CF (depth or elevation) or XYZ CSV "
+        "lon,lat,depth; 'limfjord' for the bundled synthetic Limfjord seabed (default: no sonar)",
+    )
+    parser.add_argument(
+        "--sonar",
+        choices=("multibeam", "single"),
+        default="multibeam",
+        help="with --seabed: a multibeam (64 beams over 120 degrees, 10 Hz) or a single-beam "
+        "echosounder (default multibeam)",
+    )
+    parser.add_argument(
+        "--sounding-logs",
+        metavar="DIR",
+        help="with --seabed: every sounding at full rate, one log per boat (DIR/boat_<sysid>.snd; "
+        "format: simulator/vehicle/soundings.py), for oceano survey --merge",
+    )
+    parser.add_argument(
         "--duration",
         type=float,
         default=None,
@@ -296,6 +316,7 @@ def run(args: argparse.Namespace) -> int:
             mission_item_timeout_s=1.5 * max(1.0, args.speed),
             **_signing_config(args),
         )
+        sonar = _sonar(args, origin)
         sim = SimFleet(
             args.boats,
             origin,
@@ -310,12 +331,13 @@ def run(args: argparse.Namespace) -> int:
             sign_telemetry=args.sign_telemetry,
             signing_clock=time.time,
             log=not args.no_truth,
+            **sonar,
         )
         if (
             fleet_key is not None or boat_keys
         ):  # the previous keys of a rotation under way verify too
             print(_rekey(sim, args), file=sys.stderr, flush=True)
-    except (PlannerError, SimulatorError, ValueError) as exc:
+    except (PlannerError, SimulatorError, ValueError, OSError) as exc:
         print(f"oceano sim: {exc}", file=sys.stderr)
         return 2
 
@@ -361,6 +383,11 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     wrote = []
+    for sounder in sim.sounders:
+        if sounder.log is not None:
+            sounder.log.flush()
+            sounder.log.file.close()
+            wrote.append(sounder.log.file.name)
     if args.truth_out:
         wrote.append(sim.write_truth(args.truth_out))
     if args.plot:
@@ -382,6 +409,30 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sonar(args: argparse.Namespace, origin) -> dict:
+    """SimFleet's seabed, sonar and sounding-log arguments from ``--seabed``, ``--sonar`` and
+    ``--sounding-logs`` (empty without ``--seabed``); raises ValueError subclasses and OSError."""
+    from pathlib import Path
+
+    from simulator.seabed import limfjord_seabed, load_seabed
+    from simulator.sonar import SonarSpec
+
+    if not args.seabed:
+        if args.sounding_logs:
+            raise ValueError("--sounding-logs: needs --seabed (no sonar without a sea floor)")
+        return {}
+    seabed = (
+        limfjord_seabed(origin) if args.seabed == "limfjord" else load_seabed(args.seabed, origin)
+    )
+    spec = SonarSpec() if args.sonar == "multibeam" else SonarSpec.single_beam()
+    opener = None
+    if args.sounding_logs:
+        folder = Path(args.sounding_logs)
+        folder.mkdir(parents=True, exist_ok=True)
+        opener = lambda sysid: (folder / f"boat_{sysid}.snd").open("wb")  # noqa: E731
+    return {"seabed": seabed, "sonar": spec, "sounding_log": opener}
+
+
 def exit_summary(sim) -> dict:
     """The exit counters: the simulated time run and, per boat, its core's counters and whether
     its mission is done (:func:`simulator.fleet.mission_complete`, the GCS's test)."""
@@ -391,7 +442,8 @@ def exit_summary(sim) -> dict:
         "t_s": round(sim.t_s, 3),
         "boats": [
             {"sysid": c.sysid, **c.stats, "mission_complete": mission_complete(c)}
-            for c in sim.cores
+            | ({"sonar": sim.sounders[i].counts} if sim.sounders else {})
+            for i, c in enumerate(sim.cores)
         ],
     }
 

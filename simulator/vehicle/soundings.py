@@ -249,6 +249,11 @@ class SoundingLog:
         self.bytes_written += len(data)
         self._used = 0
 
+    @property
+    def file(self) -> BinaryIO:
+        """The file object the log writes to (its owner's to close)."""
+        return self._file
+
     def flush(self) -> None:
         """Write what is buffered and flush the file object."""
         if self._used:
