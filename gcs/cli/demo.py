@@ -39,6 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         ),
     )
     parser.add_argument(
+        "--seabed",
+        metavar="FILE",
+        help="with --survey: the sea floor the boats' multibeams map, a GeoTIFF, netCDF-CF or XYZ "
+        "CSV (see oceano sim --seabed; default the bundled synthetic Limfjord seabed)",
+    )
+    parser.add_argument(
         "--standard-boats",
         type=int,
         default=0,
@@ -266,6 +272,12 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.seabed and not args.survey:
+        print("oceano demo: --seabed is the survey's sea floor: give --survey too", file=sys.stderr)
+        return 2
+    if args.seabed and args.seabed != "limfjord" and not Path(args.seabed).is_file():
+        print(f"oceano demo: --seabed {args.seabed}: no such file", file=sys.stderr)
+        return 2
     if args.boats < 1 or args.speed <= 0 or not 0 <= args.loss < 1 or not args.duration > 0:
         print(
             "oceano demo: --boats >= 1, --speed > 0, --duration > 0 and --loss in [0, 1) please",
@@ -276,6 +288,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = DemoConfig(
         boats=args.boats,
         survey=args.survey,
+        seabed=args.seabed,
         loss=args.loss,
         speed=args.speed,
         duration_s=args.duration,

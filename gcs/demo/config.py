@@ -30,6 +30,9 @@ class DemoConfig:
     standard_boats: int = 0
     # The Limfjord survey area shared by the boats, the last one dropped (gcs.demo.survey).
     survey: bool = False
+    # The sea floor under a survey's boats (oceano sim --seabed): a GeoTIFF, netCDF or XYZ file,
+    # or None for the bundled synthetic Limfjord seabed; each boat carries a multibeam over it.
+    seabed: str | None = None
     # A run longer than a mission (benchmarks/soak.py --demo): a boat that finished is assigned its
     # mission again (gcs.demo.reassign), so only duration_s ends the run; files as a season keeps
     # them.

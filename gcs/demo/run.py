@@ -399,6 +399,18 @@ def run_demo(
     return summary
 
 
+def _sonar_args(cfg: DemoConfig) -> list[str]:
+    """A survey's boats carry a multibeam over the demo's seabed and log every sounding."""
+    from .bathymetry import SOUNDINGS_DIR
+
+    return [
+        "--seabed",
+        str(cfg.seabed or "limfjord"),
+        "--sounding-logs",
+        str(cfg.out / SOUNDINGS_DIR),
+    ]
+
+
 def _stop_fleet(procs: Processes) -> None:
     """The boats first (they write their truth), then the relays and consoles together, the GCS
     last (it hosts the consoles' Zenoh router, and no frame reaches it while it stops)."""
@@ -558,6 +570,7 @@ def _run(
                 str(cfg.seed + 7),
                 "--duration",
                 str(cfg.duration_s),
+                *_sonar_args(cfg),
             ],
         )
     procs.start(
@@ -578,6 +591,7 @@ def _run(
             str(cfg.out / "sim_summary.json"),
             "--duration",
             str(cfg.duration_s),
+            *(_sonar_args(cfg) if cfg.survey else []),
         ],
     )
     if cfg.standard_boats:

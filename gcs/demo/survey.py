@@ -100,6 +100,12 @@ def write_report(cfg: DemoConfig, log) -> dict | None:
         plot_report(book, str(cfg.out / "survey.png"))
     except Exception as exc:  # a plot is a convenience
         log(f"survey plot failed: {exc}")
+    from .bathymetry import write_bathymetry
+
+    try:
+        fig["bathymetry"] = write_bathymetry(cfg, book, log)
+    except Exception as exc:  # the coverage report stands without the chart
+        log(f"bathymetry: not written: {exc}")
     c = fig["counts"]
     log(
         f"survey: {fig['coverage_pct']:.2f} % covered, {c['done']} of {len(book.lines)} lines "
