@@ -314,6 +314,9 @@ class SurveyConfig(_Table):
     order: Literal["exclusive", "special", "1a", "1b", "2"] = "1a"
     target_coverage: Annotated[float, Meta(gt=0, le=1)] = 0.99
     infill_settle_s: Annotated[float, Meta(ge=0, le=3600)] = 10.0
+    # Under-keel safety (gcs.survey.keel): a survey boat whose nadir depth or the grid on its path
+    # ahead is shallower than this is held, with an alert (m; none: no check).
+    min_depth_m: Annotated[float, Meta(gt=0, le=100)] | None = None
 
 
 class PathsConfig(_Table):

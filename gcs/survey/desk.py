@@ -27,11 +27,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from dialect.units import enu_from_compass_deg
 
-from ..core import Alive, CommandError, Publish, Soundings
+from ..core import Alive, CommandError, Notice, Publish, Soundings
 from ..errors import OperatorFileError, SurveyError
 from .book import SurveyBook
+from .keel import KeelAlert, KeelWatch
 from .record import coverage_payload, lines_payload, plan_payload
 from .s44 import ORDERS
 from .tiles import TileFeed, bathymetry_payload
@@ -58,8 +61,15 @@ class DeskConfig:
     target_coverage: float = 0.99
     #: A boat at the end of its route gets infill once it has been there this long (s).
     infill_settle_s: float = 10.0
+    #: Under-keel safety (:mod:`gcs.survey.keel`): a survey boat whose nadir depth, or the grid on
+    #: its path ahead, is shallower than this is held and an alert raised (m; None: no check).
+    min_depth_m: float | None = None
 
     def __post_init__(self) -> None:
+        if self.min_depth_m is not None and not (
+            math.isfinite(self.min_depth_m) and 0 < self.min_depth_m <= 100
+        ):
+            raise SurveyError(f"survey min_depth_m = {self.min_depth_m!r}: expected (0, 100] m")
         if self.order not in ORDERS:
             raise SurveyError(f"survey order {self.order!r}: expected one of {tuple(ORDERS)}")
         if not (math.isfinite(self.target_coverage) and 0 < self.target_coverage <= 1):
@@ -102,6 +112,8 @@ class SurveyDesk:
         ] = {}  # survey -> no reallocation before (s): after a failure
         self._feeds: dict[str, TileFeed] = {}  # survey -> what its grid has put on the bus
         self._finished_at: dict[int, float] = {}  # vessel -> when its route was first seen ended
+        self.keel = KeelWatch()  # under-keel safety of the surveys' boats (config.min_depth_m)
+        self._keel_actions: list = []
 
     # ------------------------------------------------------------ commands
     def command(self, args: dict, now_s: float) -> tuple[dict, list]:
@@ -230,6 +242,47 @@ class SurveyDesk:
             raise CommandError(f"survey: {sid!r} has no boat to infill with", "survey", "vessels")
         return self.status(book), self._reallocate(book, boats, now_s)
 
+    # ------------------------------------------------------------ under-keel safety
+    def _keel_ahead(self, book: SurveyBook, now_s: float) -> list:
+        """Hold each of ``book``'s boats whose path ahead crosses water its grid says is too
+        shallow."""
+        grid = book.grid
+        if grid is None or self.config.min_depth_m is None:
+            return []
+        out: list = []
+        for vid in sorted(book.boats):
+            self.keel.min_depth_m.setdefault(vid, self.config.min_depth_m)
+            v = self.core.vessels.get(vid)
+            path = getattr(v, "path", None)
+            if v is None or v.fused is None or path is None:
+                continue
+            pts = np.asarray(path.points, float)
+            ahead = pts[max(int(path.current_index), 0) :, :2]
+            f = v.fused
+            alert = self.keel.ahead(
+                vid,
+                (f.x_m, f.y_m),
+                math.hypot(f.vx_mps, f.vy_mps),
+                ahead,
+                grid.shallowest_at,
+                grid.cell_m,
+            )
+            if alert is not None:
+                out += self._keel_hold(alert, now_s)
+        return out
+
+    def _keel_hold(self, alert: KeelAlert, now_s: float) -> list:
+        v = self.core.vessels.get(alert.vid)
+        name = v.name if v is not None else f"vessel {alert.vid}"
+        actions: list = [Notice("warning", alert.text(name), alert.vid)]
+        try:
+            _, held = self.core.command({"verb": "hold", "vessel": alert.vid}, now_s)
+            actions += held
+        except CommandError as exc:
+            self.stats["keel_hold_errors"] = self.stats.get("keel_hold_errors", 0) + 1
+            self.last_error = str(exc)
+        return actions
+
     def position(self, vid: int) -> tuple[float, float, float] | None:
         """Vessel ``vid``'s fused position and heading (local ENU m, rad), or None."""
         v = self.core.vessels.get(vid)
@@ -304,9 +357,18 @@ class SurveyDesk:
                 if a.vid in book.boats or a.vid in book.tracks:
                     book.observe(a.vid, x, y)
         elif isinstance(a, Soundings):
+            surveying = False
             for book in self.surveys.values():
                 if a.vid in book.boats or a.vid in book.tracks:
                     book.add_soundings(a.report, a.horizontal_sigma_m)
+                    surveying = surveying or a.vid in book.boats
+            if surveying and self.config.min_depth_m is not None:
+                self.keel.min_depth_m.setdefault(a.vid, self.config.min_depth_m)
+            if self.keel.limit(a.vid) is not None:
+                p = self.position(a.vid)
+                alert = self.keel.nadir(a.vid, a.report.nadir_m, None if p is None else p[:2])
+                if alert is not None:
+                    self._keel_actions += self._keel_hold(alert, now_s)
         elif isinstance(a, Alive):
             if a.alive:
                 self.lost.pop(a.vid, None)
@@ -316,11 +378,13 @@ class SurveyDesk:
 
     def tick(self, now_s: float) -> list:
         """Update coverage when due; with the ``auto`` policy, reallocate. Returns core actions."""
+        held, self._keel_actions = self._keel_actions, []
         if now_s < self._next_update_s:
-            return []
+            return held
         self._next_update_s = now_s + self.config.update_period_s
-        actions: list = []
+        actions: list = held
         for sid, book in self.surveys.items():
+            actions += self._keel_ahead(book, now_s)
             changed = book.update()
             grid_put = self._put_grid(book)
             if changed or grid_put:

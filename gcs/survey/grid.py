@@ -529,18 +529,35 @@ class LiveGrid:
         if k >= 0:
             self._s.unsent[k] = False
 
-    def ok_at(self, i: NDArray[np.int64], j: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """Whether cells ``(i, j)`` (arrays) are compliant (False where no data or outside)."""
+    def _where(
+        self, i: NDArray[np.int64], j: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+        """Each cell's tile slot and index in it, and whether its tile exists."""
         self.flush()
         i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
         a, b = (i >> _SHIFT) - self._ti0, (j >> _SHIFT) - self._tj0
         inside = (a >= 0) & (a < self._nti) & (b >= 0) & (b < self._ntj)
         slot = np.full(i.shape, -1, np.int64)
         slot[inside] = self._slot_of[a[inside] * self._ntj + b[inside]]
-        out = np.zeros(i.shape, bool)
-        has = slot >= 0
         k = (j & (TILE_CELLS - 1)) * TILE_CELLS + (i & (TILE_CELLS - 1))
+        return slot, k, slot >= 0
+
+    def ok_at(self, i: NDArray[np.int64], j: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Whether cells ``(i, j)`` (arrays) are compliant (False where no data or outside)."""
+        slot, k, has = self._where(i, j)
+        out = np.zeros(slot.shape, bool)
         out[has] = self._s.ok[slot[has], k[has]]
+        return out
+
+    def shallowest_at(self, i: NDArray[np.int64], j: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Each cell's shallowest believed sounding (m; NaN where no data, outside, or the cell is
+        flagged a flier): what under-keel safety reads (:mod:`gcs.survey.keel`)."""
+        slot, k, has = self._where(i, j)
+        out = np.full(slot.shape, np.nan)
+        sl, kk = slot[has], k[has]
+        mn = self._s.mn[sl, kk]
+        good = (self._s.n[sl, kk] > 0) & (self._s.flag[sl, kk] != 1) & np.isfinite(mn)
+        out[np.flatnonzero(has)[good]] = mn[good]
         return out
 
     @property

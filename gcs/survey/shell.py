@@ -47,6 +47,7 @@ class SurveyShell:
                 order=config.order,
                 target_coverage=config.target_coverage,
                 infill_settle_s=config.infill_settle_s,
+                min_depth_m=config.min_depth_m,
             ),
         )
         core.verb_handlers["survey"] = self.desk.command
