@@ -10,7 +10,9 @@ simulated clock, :class:`gcs.sitl.harness.Harness`):
    to the ideal budget (the entropy floor) and the standard MAVLink streams at ArduPilot's
    default rates; and the residual section of a frame coded four ways (fixed per-batch widths
    on deltas, Rice on deltas, Rice on predicted residuals), bits per sample next to the entropy
-   of the quantised residuals.
+   of the quantised residuals; then the depth summaries: their bytes per boat per second, the
+   shared depth slot they go in, the boats that fit at 5 Hz with and without them, where a 1 s
+   cycle of 12 boats goes, and the depth bytes each boat put on the air in a harness run.
 2. For N = 1..``--max-boats`` boats switched on together at 5 % loss: the plan chosen, the
    delivered sample rate per boat, the sample age at the GCS p50/p99, collisions, the join time
    (switch-on to slot), the channel's utilisation, for today's encoding (OCEANO_TELEMETRY, the
@@ -39,16 +41,20 @@ from dialect.budget import (
     ARDUPILOT_STREAM_HZ,
     LinkParams,
     depth_budget,
+    realistic_depth_cells,
     realistic_samples,
     standard_boat,
 )
 from dialect.codec import SAMPLE_FIELDS
 from dialect.messages import SampleBatch, Telemetry
+from dialect.soundings import DepthReport
 from dialect.stream import Frame, FrameParser
 from dialect.units import BYTES_PER_S
 from gcs.core import CoreConfig, GcsCore
 from gcs.core.linkplan import (
     DEFAULT_STEPS,
+    HEARTBEAT_BYTES,
+    SURVEY_DEPTH_BYTES_PER_S,
     LinkPlanError,
     VesselTraffic,
     batch_frame_bytes,
@@ -65,9 +71,76 @@ BPS = BYTES_PER_S  # 9600 baud 8N1
 USABLE = 0.85 * BPS
 
 
+def _boats_fit(cycle_s: float, reserve: float, depth: float) -> int:
+    """Boats planned at 5 Hz in a ``cycle_s`` cycle (the most that keep both)."""
+    n = 0
+    while n < 64:
+        try:
+            plan = plan_channel(
+                [VesselTraffic(i) for i in range(1, n + 2)],
+                cycle_s=cycle_s,
+                max_cycle_s=cycle_s,
+                min_rate_hz=5.0,
+                uplink_reserve=reserve,
+                depth_bytes_per_s=depth,
+            )
+        except LinkPlanError:
+            break
+        n = len(plan.slots)
+    return n
+
+
+def _depth_on_the_air(n: int, reserve: float, seconds: float = 60.0, seed: int = 3) -> dict:
+    """``n`` boats at 5 Hz with the survey's depth, no loss: each boat's gridder closes a row of 7
+    cells every 2.5 s (2.8 cells/s); the depth bytes each boat put on the air, per second, over
+    the second half of the run, and what reached the GCS."""
+    mission = load_mission(bundled_mission_path())
+    core = GcsCore(
+        CoreConfig(
+            origin=mission.origin,
+            uplink_reserve=reserve,
+            depth_bytes_per_s=SURVEY_DEPTH_BYTES_PER_S,
+        )
+    )
+    sim = SimFleet(n, mission.origin, seed=seed)
+    radio = RadioChannel(RadioParams(loss_p=0.0), seed=seed)
+    h = Harness(core, sim, radio, keep_states=False)
+    parser = FrameParser(datagram=True)
+    transmit = radio.transmit
+    depth_bytes = [0]
+
+    def spy(t_s, side, data, station=None):
+        if t_s >= seconds / 2:
+            for f in parser.feed(data):
+                if isinstance(f, Frame) and f.msgid == 54010:
+                    depth_bytes[0] += len(f.raw)
+        return transmit(t_s, side, data, station)
+
+    radio.transmit = spy
+    cells = realistic_depth_cells(rows=int(seconds / 2.5) + 2)
+    row, next_row = 0, 2.5
+    while h.t_s < seconds - 1e-9:
+        h.run(0.5)
+        if h.t_s >= next_row - 1e-9:
+            next_row += 2.5
+            for c in sim.cores:
+                closed = tuple(cell for _, cell in cells[7 * row : 7 * row + 7])
+                c.queue_depth(DepthReport(c.time_boot_ms(h.t_s), 5.0, 10.0, 40, closed), h.t_s)
+            row += 1
+    plan = core.plan
+    got = sum(v.depth["cells"] for v in core.vessels.values())
+    return {
+        "plan": plan,
+        "bytes_per_boat_s": depth_bytes[0] / n / (seconds / 2),
+        "cells_share": got / (n * 7 * row),
+        "collisions": radio.stats.collisions,
+    }
+
+
 def _depth_summaries() -> None:
     """The survey's depth summaries (OCEANO_DEPTH_CELLS): bytes per boat per second at 5 m cells,
-    2 m/s, a 120° swath over 10 m, and the boats that still fit one radio at 5 Hz navigation."""
+    2 m/s, a 120° swath over 10 m, the depth slot they go in, and the boats that still fit one
+    radio at 5 Hz navigation, with and without them."""
     print("  depth summaries (OCEANO_DEPTH_CELLS; 5 m cells, 2 m/s, 120 deg swath, 10 m water)")
     for every in (10.0, 12.0):
         b, s = depth_budget(every), depth_budget(every, signed=True)
@@ -77,27 +150,54 @@ def _depth_summaries() -> None:
             f"{b.bytes_per_cell:.2f} B/cell packed; {b.bytes_per_boat_s:.2f} B/boat-s "
             f"({s.bytes_per_boat_s:.2f} signed), {b.cells_per_s:.1f} cells/s"
         )
-    depth = depth_budget(12.0).bytes_per_boat_s
-    for reserve in (0.15, 0.10):
-        for cycle in (1.0, 2.0):
-            n = 0
-            while n < 64:
-                try:
-                    plan = plan_channel(
-                        [VesselTraffic(i) for i in range(1, n + 2)],
-                        cycle_s=cycle,
-                        max_cycle_s=cycle,
-                        min_rate_hz=5.0,
-                        uplink_reserve=reserve,
-                        depth_bytes_per_s=depth,
-                    )
-                except LinkPlanError:
-                    break
-                n = len(plan.slots)
+    depth = SURVEY_DEPTH_BYTES_PER_S
+    print(
+        f"  boats at 5 Hz (one shared depth slot a cycle, turns round the boats; {depth:g} B/s "
+        "asked a boat):"
+    )
+    print(f"  {'cycle':>7} {'reserve':>8} {'without depth':>14} {'with depth':>11}")
+    for cycle in (1.0, 2.0):
+        for reserve in (0.15, 0.10, 0.05):
             print(
-                f"  boats at 5 Hz with {depth:.1f} B/s of depth each, {cycle:g} s cycle, "
-                f"{reserve:.0%} uplink reserve: {n}"
+                f"  {cycle:>6g}s {reserve:>8.0%} {_boats_fit(cycle, reserve, 0.0):>14d} "
+                f"{_boats_fit(cycle, reserve, depth):>11d}"
             )
+    frame = telemetry_frame_bytes(5)
+    p = plan_channel(
+        [VesselTraffic(i) for i in range(1, 13)],
+        max_cycle_s=1.0,
+        min_rate_hz=5.0,
+        uplink_reserve=0.05,
+        depth_bytes_per_s=depth,
+    )
+    per = (p.slots[0].len_s + p.guard_s) * 1000
+    beacon = HEARTBEAT_BYTES / BPS * 1000
+    rows = [
+        ("beacon (HEARTBEAT)", beacon),
+        ("GCS uplink, 5 % reserve (guard in)", 50.0 - beacon),
+        (f"depth slot ({p.depth_slot_bytes} B) + guard", (p.depth_slot_len_s + p.guard_s) * 1000),
+        (f"12 x telemetry frame ({frame} B)", 12 * frame / BPS * 1000),
+        ("12 x 5 % margin on it", 12 * 0.05 * frame / BPS * 1000),
+        ("12 x guard", 12 * p.guard_s * 1000),
+        ("12 x rounding to whole ms", 12 * (per - frame * 1.05 / BPS * 1000 - p.guard_s * 1000)),
+    ]
+    print("  a 1 s cycle of 12 boats at 5 Hz with depth (ms; the only reserve that fits, 5 %):")
+    for name, ms in rows:
+        print(f"    {name:<40} {ms:6.1f}")
+    print(
+        f"    {'total':<40} {sum(ms for _, ms in rows):6.1f}  "
+        f"(uplink {p.uplink_bytes_per_cycle} B a cycle; a 20-point path window is 128 B)"
+    )
+    for n, reserve in ((11, 0.10), (12, 0.15)):
+        r = _depth_on_the_air(n, reserve)
+        plan = r["plan"]
+        print(
+            f"  on the air, {n} boats, {reserve:.0%} reserve: plan {plan.rate_hz:g} Hz / "
+            f"{plan.cycle_s:g} s, depth slot {plan.depth_slot_bytes} B "
+            f"({plan.depth_share_bytes_per_s:.1f} B/boat-s); measured "
+            f"{r['bytes_per_boat_s']:.1f} B/boat-s of depth, {r['cells_share']:.0%} of the cells "
+            f"closed at the GCS by the end, {r['collisions']} collisions (the join)"
+        )
     print()
 
 

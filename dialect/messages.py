@@ -496,8 +496,27 @@ class LinkPlan:
     slot_order: tuple[int, ...] = ()
     #: The survey lattice's cell size (m) the vessel grids its soundings in (``cell_dm``).
     cell_m: float = DEFAULT_CELL_M
-    #: OCEANO_DEPTH_CELLS bytes a second the slot holds after the telemetry (0: none planned).
-    depth_bytes_per_s: int = 0
+    #: The channel's shared depth slot (s from the beacon, as the vessel slot; length 0: none):
+    #: one OCEANO_DEPTH_CELLS frame a cycle, sent by the vessel the cycle's beacon names
+    #: (:func:`beacon_custom_mode`).
+    depth_slot_start_s: float = 0.0
+    depth_slot_len_s: float = 0.0
+
+    @staticmethod
+    def beacon_mode(cycle_s: float, depth_turn: int | None = None) -> int:
+        """The GCS beacon's (HEARTBEAT's) ``custom_mode``: the cycle in force (ms), and on a channel
+        with a depth slot the system id whose turn it is this cycle in bits 16-23 (0: nobody's;
+        None: no depth slot, the cycle alone, as before the depth slot)."""
+        if depth_turn is None:
+            return min(0xFFFFFFFF, round(cycle_s * 1000))
+        turn = _check_int("depth_turn", depth_turn, 0, 254)
+        return min(0xFFFF, round(cycle_s * 1000)) | turn << 16
+
+    @staticmethod
+    def beacon_fields(custom_mode: int) -> tuple[int, int]:
+        """(cycle ms, depth turn's system id or 0) of a beacon's ``custom_mode``
+        (:meth:`beacon_mode`)."""
+        return custom_mode & 0xFFFF, (custom_mode >> 16) & 0xFF
 
     def for_vessel(self, sysid: int) -> LinkPlan | None:
         """This plan as vessel ``sysid``'s own (None: it does not address the vessel)."""
@@ -537,6 +556,14 @@ class LinkPlan:
                 self.slot_start_s,
                 f"slots that end within the cycle of {self.cycle_s} s",
             )
+        if self.depth_slot_len_s and self.depth_slot_start_s + self.depth_slot_len_s > (
+            self.cycle_s + 1e-9
+        ):
+            raise DialectRangeError(
+                "depth_slot_start_s",
+                self.depth_slot_start_s,
+                f"a depth slot that ends within the cycle of {self.cycle_s} s",
+            )
         return mav.MAVLink_oceano_link_plan_message(
             _check_int("target_system", self.target_system, 0, 255),
             _check_int("target_component", self.target_component, 0, 255),
@@ -553,7 +580,8 @@ class LinkPlan:
             0
             if abs(self.cell_m - DEFAULT_CELL_M) < 1e-9
             else _quantize_int("cell_m", self.cell_m, 0.1, 1, 65535),
-            _check_int("depth_bytes_per_s", self.depth_bytes_per_s, 0, 65535),
+            _quantize_int("depth_slot_start_s", self.depth_slot_start_s, 1e-3, 0, 65535),
+            _quantize_int("depth_slot_len_s", self.depth_slot_len_s, 1e-3, 0, 65535),
         )
 
     @classmethod
@@ -583,7 +611,8 @@ class LinkPlan:
             msg.slot_step_ms * 1e-3 if order else 0.0,
             order,
             msg.cell_dm * 0.1 if msg.cell_dm else DEFAULT_CELL_M,
-            msg.depth_bps,
+            msg.depth_slot_start_ms * 1e-3,
+            msg.depth_slot_len_ms * 1e-3,
         )
 
 

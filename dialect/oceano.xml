@@ -109,7 +109,8 @@
       <field type="uint16_t" name="slot_step_ms" units="ms">With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's.</field>
       <field type="uint8_t[32]" name="slot_order">With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message.</field>
       <field type="uint16_t" name="cell_dm" units="dm">Cell size of the survey lattice the vessel grids its soundings in and sends as OCEANO_DEPTH_CELLS (0: the default, 5 m).</field>
-      <field type="uint16_t" name="depth_bps" units="B/s">Bytes per second of OCEANO_DEPTH_CELLS the slot has room for after the telemetry (0: none planned; the vessel then sends depth frames only when its slot has room left).</field>
+      <field type="uint16_t" name="depth_slot_start_ms" units="ms">Start of the channel's shared depth slot within the cycle (one OCEANO_DEPTH_CELLS frame): the vessel sends its depth cells there only in a cycle whose beacon names it (the HEARTBEAT's custom_mode bits 16-23 hold the system id of the cycle's depth turn; bits 0-15 the cycle in ms).</field>
+      <field type="uint16_t" name="depth_slot_len_ms" units="ms">Length of the depth slot (0: no depth slot; the vessel then sends depth frames only when its own slot has room left after its telemetry).</field>
     </message>
     <message id="54007" name="OCEANO_ACK">
       <description>Acknowledges an uplink message other than a window (origin, guidance, link plan).</description>

@@ -6881,22 +6881,22 @@ class MAVLink_oceano_link_plan_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_OCEANO_LINK_PLAN
     msgname = "OCEANO_LINK_PLAN"
-    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "step_mult", "slot_step_ms", "slot_order", "cell_dm", "depth_bps"]
-    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len", "step_mult", "slot_step_ms", "slot_order", "cell_dm", "depth_bps"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t"]
+    fieldnames = ["target_system", "target_component", "plan_id", "sample_rate", "batch_len", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "step_mult", "slot_step_ms", "slot_order", "cell_dm", "depth_slot_start_ms", "depth_slot_len_ms"]
+    ordered_fieldnames = ["plan_id", "sample_rate", "cycle_ms", "slot_start_ms", "slot_len_ms", "std_interval_ms", "target_system", "target_component", "batch_len", "step_mult", "slot_step_ms", "slot_order", "cell_dm", "depth_slot_start_ms", "depth_slot_len_ms"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint16_t", "uint8_t", "uint16_t", "uint16_t", "uint16_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
-    fieldunits_by_name: Dict[str, str] = {"sample_rate": "cHz", "cycle_ms": "ms", "slot_start_ms": "ms", "slot_len_ms": "ms", "std_interval_ms": "ms", "slot_step_ms": "ms", "cell_dm": "dm", "depth_bps": "B/s"}
-    native_format = bytearray(b"<HHHHHHBBBBHBHH")
-    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5, 9, 10, 11, 12, 13]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 8, 1, 32, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 8, 0, 32, 0, 0]
+    fieldunits_by_name: Dict[str, str] = {"sample_rate": "cHz", "cycle_ms": "ms", "slot_start_ms": "ms", "slot_len_ms": "ms", "std_interval_ms": "ms", "slot_step_ms": "ms", "cell_dm": "dm", "depth_slot_start_ms": "ms", "depth_slot_len_ms": "ms"}
+    native_format = bytearray(b"<HHHHHHBBBBHBHHH")
+    orders = [6, 7, 0, 1, 8, 2, 3, 4, 5, 9, 10, 11, 12, 13, 14]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 8, 1, 32, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 8, 0, 32, 0, 0, 0]
     crc_extra = 59
-    unpacker = struct.Struct("<HHHHHHBBB8BH32BHH")
+    unpacker = struct.Struct("<HHHHHHBBB8BH32BHHH")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_bps: int = 0):
+    def __init__(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_slot_start_ms: int = 0, depth_slot_len_ms: int = 0):
         MAVLink_message.__init__(self, MAVLink_oceano_link_plan_message.id, MAVLink_oceano_link_plan_message.msgname)
         self._fieldnames = MAVLink_oceano_link_plan_message.fieldnames
         self._instance_field = MAVLink_oceano_link_plan_message.instance_field
@@ -6914,10 +6914,11 @@ class MAVLink_oceano_link_plan_message(MAVLink_message):
         self.slot_step_ms = slot_step_ms
         self.slot_order = slot_order
         self.cell_dm = cell_dm
-        self.depth_bps = depth_bps
+        self.depth_slot_start_ms = depth_slot_start_ms
+        self.depth_slot_len_ms = depth_slot_len_ms
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len, self.step_mult[0], self.step_mult[1], self.step_mult[2], self.step_mult[3], self.step_mult[4], self.step_mult[5], self.step_mult[6], self.step_mult[7], self.slot_step_ms, self.slot_order[0], self.slot_order[1], self.slot_order[2], self.slot_order[3], self.slot_order[4], self.slot_order[5], self.slot_order[6], self.slot_order[7], self.slot_order[8], self.slot_order[9], self.slot_order[10], self.slot_order[11], self.slot_order[12], self.slot_order[13], self.slot_order[14], self.slot_order[15], self.slot_order[16], self.slot_order[17], self.slot_order[18], self.slot_order[19], self.slot_order[20], self.slot_order[21], self.slot_order[22], self.slot_order[23], self.slot_order[24], self.slot_order[25], self.slot_order[26], self.slot_order[27], self.slot_order[28], self.slot_order[29], self.slot_order[30], self.slot_order[31], self.cell_dm, self.depth_bps), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.plan_id, self.sample_rate, self.cycle_ms, self.slot_start_ms, self.slot_len_ms, self.std_interval_ms, self.target_system, self.target_component, self.batch_len, self.step_mult[0], self.step_mult[1], self.step_mult[2], self.step_mult[3], self.step_mult[4], self.step_mult[5], self.step_mult[6], self.step_mult[7], self.slot_step_ms, self.slot_order[0], self.slot_order[1], self.slot_order[2], self.slot_order[3], self.slot_order[4], self.slot_order[5], self.slot_order[6], self.slot_order[7], self.slot_order[8], self.slot_order[9], self.slot_order[10], self.slot_order[11], self.slot_order[12], self.slot_order[13], self.slot_order[14], self.slot_order[15], self.slot_order[16], self.slot_order[17], self.slot_order[18], self.slot_order[19], self.slot_order[20], self.slot_order[21], self.slot_order[22], self.slot_order[23], self.slot_order[24], self.slot_order[25], self.slot_order[26], self.slot_order[27], self.slot_order[28], self.slot_order[29], self.slot_order[30], self.slot_order[31], self.cell_dm, self.depth_slot_start_ms, self.depth_slot_len_ms), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17988,7 +17989,7 @@ class MAVLink(object):
         """
         self.send(self.oceano_guidance_encode(target_system, target_component, mode, speed, heading, valid_ms), force_mavlink1=force_mavlink1)
 
-    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_bps: int = 0) -> MAVLink_oceano_link_plan_message:
+    def oceano_link_plan_encode(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_slot_start_ms: int = 0, depth_slot_len_ms: int = 0) -> MAVLink_oceano_link_plan_message:
         """
         The share of the radio channel the GCS assigns to a vessel (or, with
         target_system 0, to each vessel of slot_order: a fleet that
@@ -18012,12 +18013,13 @@ class MAVLink(object):
         slot_step_ms              : With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's. [ms] (type:uint16_t)
         slot_order                : With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message. (type:uint8_t)
         cell_dm                   : Cell size of the survey lattice the vessel grids its soundings in and sends as OCEANO_DEPTH_CELLS (0: the default, 5 m). [dm] (type:uint16_t)
-        depth_bps                 : Bytes per second of OCEANO_DEPTH_CELLS the slot has room for after the telemetry (0: none planned; the vessel then sends depth frames only when its slot has room left). [B/s] (type:uint16_t)
+        depth_slot_start_ms        : Start of the channel's shared depth slot within the cycle (one OCEANO_DEPTH_CELLS frame): the vessel sends its depth cells there only in a cycle whose beacon names it (the HEARTBEAT's custom_mode bits 16-23 hold the system id of the cycle's depth turn; bits 0-15 the cycle in ms). [ms] (type:uint16_t)
+        depth_slot_len_ms         : Length of the depth slot (0: no depth slot; the vessel then sends depth frames only when its own slot has room left after its telemetry). [ms] (type:uint16_t)
 
         """
-        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order, cell_dm, depth_bps)
+        return MAVLink_oceano_link_plan_message(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order, cell_dm, depth_slot_start_ms, depth_slot_len_ms)
 
-    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_bps: int = 0, force_mavlink1: bool = False) -> None:
+    def oceano_link_plan_send(self, target_system: int, target_component: int, plan_id: int, sample_rate: int, batch_len: int, cycle_ms: int, slot_start_ms: int, slot_len_ms: int, std_interval_ms: int, step_mult: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0), slot_step_ms: int = 0, slot_order: Sequence[int] = (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), cell_dm: int = 0, depth_slot_start_ms: int = 0, depth_slot_len_ms: int = 0, force_mavlink1: bool = False) -> None:
         """
         The share of the radio channel the GCS assigns to a vessel (or, with
         target_system 0, to each vessel of slot_order: a fleet that
@@ -18041,10 +18043,11 @@ class MAVLink(object):
         slot_step_ms              : With target_system 0 (one plan for the vessels of slot_order): the distance from one slot's start to the next's. [ms] (type:uint16_t)
         slot_order                : With target_system 0: the system ids of consecutive slots, the first's starting at slot_start_ms and the k-th's at slot_start_ms + k * slot_step_ms (0: a slot this message does not address). A vessel not listed ignores the message. (type:uint8_t)
         cell_dm                   : Cell size of the survey lattice the vessel grids its soundings in and sends as OCEANO_DEPTH_CELLS (0: the default, 5 m). [dm] (type:uint16_t)
-        depth_bps                 : Bytes per second of OCEANO_DEPTH_CELLS the slot has room for after the telemetry (0: none planned; the vessel then sends depth frames only when its slot has room left). [B/s] (type:uint16_t)
+        depth_slot_start_ms        : Start of the channel's shared depth slot within the cycle (one OCEANO_DEPTH_CELLS frame): the vessel sends its depth cells there only in a cycle whose beacon names it (the HEARTBEAT's custom_mode bits 16-23 hold the system id of the cycle's depth turn; bits 0-15 the cycle in ms). [ms] (type:uint16_t)
+        depth_slot_len_ms         : Length of the depth slot (0: no depth slot; the vessel then sends depth frames only when its own slot has room left after its telemetry). [ms] (type:uint16_t)
 
         """
-        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order, cell_dm, depth_bps), force_mavlink1=force_mavlink1)
+        self.send(self.oceano_link_plan_encode(target_system, target_component, plan_id, sample_rate, batch_len, cycle_ms, slot_start_ms, slot_len_ms, std_interval_ms, step_mult, slot_step_ms, slot_order, cell_dm, depth_slot_start_ms, depth_slot_len_ms), force_mavlink1=force_mavlink1)
 
     def oceano_ack_encode(self, target_system: int, target_component: int, msgid: int, ref: int, result: int) -> MAVLink_oceano_ack_message:
         """

@@ -16,6 +16,10 @@ sent at a phase of its own lands in their slots: collided, unheard, and the boat
 Instead the channel listens first (:data:`PHASE_LISTEN_CYCLES` at most) and adopts the phase
 the boats keep, from the first frames heard in their slots (:meth:`heard_in_slot`): its first
 beacon comes where they expect one, and every boat that hears it keeps its slot.
+
+On a plan with a depth slot (:mod:`gcs.core.linkplan`) the channel also keeps whose turn it is:
+:meth:`Channel.depth_turn` goes round the plan's slots in order and names the next vessel that
+may send in it this cycle (one that holds the plan in force), or 0, the GCS's own turn.
 """
 
 from __future__ import annotations
@@ -97,6 +101,7 @@ class Channel:
         self.phase_adopted: bool | None = (
             None  # restored: whether the boats' phase was taken (None: not restored)
         )
+        self.depth_next = 0  # the slot index the depth slot's round robin tries first
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:
@@ -223,6 +228,17 @@ class Channel:
         one starts a cycle of that plan after this one's start."""
         if self.plan is not None and self.cycle_start_s is not None:
             self.next_cycle_s = self.cycle_start_s + self.plan.cycle_s
+
+    def depth_turn(self, plan: ChannelPlan, eligible: set[int]) -> int:
+        """The system id whose turn in ``plan``'s depth slot this cycle is: the next in slot order
+        of ``eligible`` (the vessels that hold ``plan``), or 0 when none is (the GCS's turn)."""
+        n = len(plan.slots)
+        for k in range(n):
+            i = (self.depth_next + k) % n
+            if plan.slots[i].sysid in eligible:
+                self.depth_next = (i + 1) % n
+                return plan.slots[i].sysid
+        return 0
 
     def round_robin(self, vessels: Sequence[T]) -> list[T]:
         """``vessels`` in this cycle's uplink order: each cycle starts one further along."""

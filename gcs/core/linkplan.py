@@ -13,12 +13,28 @@ slot, so their expected traffic is reserved as contention airtime. When the requ
 not fit, the plan lengthens batches, then lowers the rate, and says so; when nothing fits it
 raises :class:`LinkPlanError` naming what was asked and what the channel holds.
 
-Depth summaries (OCEANO_DEPTH_CELLS, a survey's gridded cells) are budgeted as bytes per vessel
-per second (``depth_bytes_per_s``; :func:`dialect.budget.depth_budget` prices the issue's survey
-at :data:`SURVEY_DEPTH_BYTES_PER_S`): each slot is that much longer a cycle, and the plan
-message tells the vessel (``depth_bps``) with the survey lattice's cell size (``cell_dm``, 0 for
-the default 5 m). A vessel sends a depth frame in its slot only after its telemetry, when the room
-left holds one. 0 (the default): none planned.
+Depth summaries (OCEANO_DEPTH_CELLS, a survey's gridded cells) go in one shared **depth slot**
+per cycle, right after the GCS's slot and before the vessel slots, long enough for one depth frame
+(:data:`DEPTH_SLOT_BYTES`, or ``depth_bytes_per_s`` × cycle × vessels when that is more), and given
+to the vessels in turn: the beacon that opens a cycle names the vessel whose turn it is
+(:meth:`dialect.messages.LinkPlan.beacon_mode`: the system id in bits 16-23 of its
+``custom_mode``), and only that vessel sends in it, one frame of the cells it has queued.
+A depth frame is 80-90 B; spread over the vessels' own slots, 8 B/s adds 8-16 B to each a cycle,
+and airtime cannot be saved up across cycles, so a frame never fitted a tightly planned slot: a
+frame every N cycles in a slot of its own is what the same airtime buys. With 12 boats in a 1 s
+cycle each gets a 96 B turn every 12 s, 8 B/s, the 12 s frame :func:`dialect.budget.depth_budget`
+prices at 7.9 B/s; but the slot's 105 ms leaves 12 boats at 5 Hz room in a 1 s cycle only with a
+5 % uplink reserve (22 B a cycle, no path window): 10 fit at 15 %, 11 at 10 %, and 12 at 15 % in a
+2 s cycle (``benchmarks/channel.py`` prints the cycle's budget). The GCS names (see
+:mod:`gcs.core.transmit`) only vessels that have acknowledged the plan in force, round robin in
+slot order, and a vessel that missed the beacon keeps quiet, so a vessel with an older plan (whose
+depth slot may lie elsewhere) never sends into another's airtime; a cycle whose turn is nobody's
+(no vessel acknowledged yet, or every vessel lost) gives the depth slot to the GCS's uplink, which
+runs on into it. Placed before the vessel slots and sized without the vessel count below the
+threshold, the depth slot does not move when a vessel joins, so a join still moves no other
+vessel's slot. The plan message carries the slot (``depth_slot_start_ms``, ``depth_slot_len_ms``)
+and the survey lattice's cell size (``cell_dm``, 0 for the default 5 m). ``depth_bytes_per_s`` 0
+(the default): no depth slot, and every plan is what it was before the depth slot, to the byte.
 
 Frame sizes come from the dialect's real encoder (a realistic batch, packed once per batch
 length), with a margin, not from constants typed in.
@@ -58,6 +74,12 @@ JOIN_SHARE = 0.6  # of the airtime free after the slots, for the join window
 #: The issue's survey (5 m cells, 2 m/s, a 120° swath over 10 m: 2.8 cells/s) in frames of 12 s:
 #: :func:`dialect.budget.depth_budget` measures 7.9 B/s unsigned (the frames' framing included).
 SURVEY_DEPTH_BYTES_PER_S = 8.0
+#: The depth slot's room at least (B on the air, unsigned: a signature is added for a signed
+#: channel): the issue's frame of 12 s (31 cells, 88 B on average) and its spread.
+DEPTH_SLOT_BYTES = 96
+#: The largest OCEANO_DEPTH_CELLS frame (B on the air, unsigned): 12 of MAVLink 2, 4 + 248 of
+#: payload.
+DEPTH_FRAME_MAX_BYTES = 12 + 4 + 248
 
 
 @dataclass(frozen=True)
@@ -94,8 +116,23 @@ class ChannelPlan:
     guard_s: float = DEFAULT_GUARD_S
     join_start_s: float = 0.0  # the join window, from the end of the beacon (as the slots)
     join_len_s: float = 0.0  # 0: the channel is full (see gcs.core.join)
-    depth_bytes_per_s: float = 0.0  # OCEANO_DEPTH_CELLS room a vessel's slot holds (B/s)
+    depth_bytes_per_s: float = 0.0  # OCEANO_DEPTH_CELLS asked for per vessel (B/s; 0: none)
     cell_m: float = DEFAULT_CELL_M  # the survey lattice's cell size (m)
+    #: The shared depth slot, from the end of the beacon as the vessel slots (s; length 0: none).
+    depth_slot_start_s: float = 0.0
+    depth_slot_len_s: float = 0.0
+
+    @property
+    def depth_slot_bytes(self) -> int:
+        """Bytes the depth slot holds on the air (0: no depth slot)."""
+        return int(self.depth_slot_len_s * self.bytes_per_s + 1e-6)
+
+    @property
+    def depth_share_bytes_per_s(self) -> float:
+        """The depth slot's bytes per vessel per second when the turns go round the plan's vessels
+        (0 without a depth slot or vessels)."""
+        n = len(self.slots)
+        return self.depth_slot_bytes / (n * self.cycle_s) if n and self.depth_slot_len_s else 0.0
 
     def slot_of(self, sysid: int) -> Slot | None:
         return next((s for s in self.slots if s.sysid == sysid), None)
@@ -115,7 +152,8 @@ class ChannelPlan:
             std_interval_s,
             step_mult=self.step_mult,
             cell_m=self.cell_m,
-            depth_bytes_per_s=math.ceil(self.depth_bytes_per_s),
+            depth_slot_start_s=self.depth_slot_start_s,
+            depth_slot_len_s=self.depth_slot_len_s,
         )
 
     def message_for_many(self, sysids: Sequence[int], std_interval_s: float = 0.0) -> LinkPlan:
@@ -146,7 +184,8 @@ class ChannelPlan:
             slot_step_s=round(step, 3),
             slot_order=order,
             cell_m=self.cell_m,
-            depth_bytes_per_s=math.ceil(self.depth_bytes_per_s),
+            depth_slot_start_s=self.depth_slot_start_s,
+            depth_slot_len_s=self.depth_slot_len_s,
         )
 
     @property
@@ -193,12 +232,10 @@ def _vessel_bytes_per_cycle(
     margin: float,
     encoding: str,
     steps: tuple[int, ...],
-    depth_bytes_per_s: float = 0.0,
 ) -> float:
     batches = math.ceil(rate_hz * cycle_s / batch_len - 1e-9)
-    depth = depth_bytes_per_s * cycle_s  # measured frames, framing included: no margin on it
     if encoding == "telemetry":
-        return batches * telemetry_frame_bytes(batch_len, steps, signed) * (1.0 + margin) + depth
+        return batches * telemetry_frame_bytes(batch_len, steps, signed) * (1.0 + margin)
     extra = SIGNATURE_BYTES if signed else 0
     heartbeats = math.ceil(cycle_s - 1e-9)  # 1 Hz
     # A progress report (PATH_ACK) every cycle keeps the GCS's view of the path fresh.
@@ -207,7 +244,21 @@ def _vessel_bytes_per_cycle(
         + heartbeats * (HEARTBEAT_BYTES + extra)
         + (PATH_ACK_BYTES + extra)
     )
-    return raw * (1.0 + margin) + depth
+    return raw * (1.0 + margin)
+
+
+def depth_slot_s(
+    depth_bytes_per_s: float, cycle_s: float, vessels: int, bps: float, signed: bool = False
+) -> float:
+    """The depth slot's length (s, whole ms; 0 when ``depth_bytes_per_s`` is 0): one frame of
+    :data:`DEPTH_SLOT_BYTES`, or of ``depth_bytes_per_s`` × ``cycle_s`` × ``vessels`` (each
+    vessel's turn comes every ``vessels`` cycles) when that is more, up to the largest frame."""
+    if depth_bytes_per_s <= 0:
+        return 0.0
+    need = math.ceil(depth_bytes_per_s * cycle_s * max(1, vessels) - 1e-9)
+    frame = min(DEPTH_FRAME_MAX_BYTES, max(DEPTH_SLOT_BYTES, need))
+    frame += SIGNATURE_BYTES if signed else 0
+    return math.ceil(frame / bps * 1000 - 1e-6) / 1000
 
 
 def plan_channel(
@@ -238,8 +289,8 @@ def plan_channel(
     ``max_cycle_s``, then the rate is halved, down to ``min_rate_hz``. Slots follow ``order``
     (the previous plan's), then the new vessels by system id: a vessel that joins then changes
     no other vessel's slot, and only it needs a new OCEANO_LINK_PLAN. ``depth_bytes_per_s``:
-    the depth summaries each oceano vessel's slot holds besides (B/s; see the module docstring),
-    in the lattice of ``cell_m`` cells (m).
+    the depth summaries asked for each oceano vessel (B/s; > 0: a shared depth slot, see the
+    module docstring and :func:`depth_slot_s`), in the lattice of ``cell_m`` cells (m).
     """
     if baud <= 0 or not 0 <= uplink_reserve < 1 or cycle_s <= 0 or rate_hz <= 0 or guard_s < 0:
         raise LinkPlanError(
@@ -268,19 +319,20 @@ def plan_channel(
         while cycle <= max_cycle_s + 1e-9:
             batch = max(1, round(rate * cycle))
             per = (
-                _vessel_bytes_per_cycle(
-                    cycle, rate, batch, signed, margin, encoding, steps, depth_bytes_per_s
-                )
-                / bps
+                _vessel_bytes_per_cycle(cycle, rate, batch, signed, margin, encoding, steps) / bps
                 + guard_s
             )
             # Whole milliseconds, as the link plan carries them: the slots then lie exactly a
             # step apart, and one OCEANO_LINK_PLAN can place a whole run of them.
             per = math.ceil(per * 1000 - 1e-6) / 1000
-            need = uplink_reserve * cycle + contention_per_s * cycle + per * len(oceano)
+            depth_s = depth_slot_s(depth_bytes_per_s, cycle, len(oceano), bps, signed)
+            depth_total = depth_s + guard_s if depth_s else 0.0
+            need = (
+                uplink_reserve * cycle + contention_per_s * cycle + per * len(oceano) + depth_total
+            )
             tried.append(f"{rate:g} Hz, {cycle:g} s cycle: {need / cycle:.0%}")
             if need <= cycle and batch <= 255:
-                chosen = (rate, cycle, batch, per, need)
+                chosen = (rate, cycle, batch, per, need, depth_s)
                 break
             cycle += cycle_s
         if chosen is None:
@@ -291,24 +343,26 @@ def plan_channel(
                     f"(tried {'; '.join(tried)})"
                 )
             rate = max(min_rate_hz, rate / 2)
-    rate, cycle, batch, per, need = chosen
+    rate, cycle, batch, per, need, depth_s = chosen
     if (rate, cycle) != (rate_hz, cycle_s):
         notes.append(
             f"asked {rate_hz:g} Hz in a {cycle_s:g} s cycle; the channel holds {rate:g} Hz in a "
             f"{cycle:g} s cycle (batches of {batch})"
         )
-    # The GCS's slot opens the cycle, then the vessel slots in ``order`` (a vessel that joins
-    # takes the next slot and moves none of the others), then the join window (``JOIN_SHARE``
-    # of what is free after them). The rest stays free: a boat whose clock runs a little slow
-    # (a sped-up simulation on a busy machine) still ends its slot before the next beacon.
+    # The GCS's slot opens the cycle, then the depth slot (if any), then the vessel slots in
+    # ``order`` (a vessel that joins takes the next slot and moves none of the others), then the
+    # join window (``JOIN_SHARE`` of what is free after them). The rest stays free: a boat whose
+    # clock runs a little slow (a sped-up simulation on a busy machine) still ends its slot before
+    # the next beacon.
     gcs_slot = uplink_reserve * cycle
     beacon_s = HEARTBEAT_BYTES / bps  # vessels time their slots from the end of the beacon
     first_ms, per_ms = round((gcs_slot - beacon_s) * 1000), round(per * 1000)
+    depth_ms = round((depth_s + guard_s) * 1000) if depth_s else 0
     slots = [
-        Slot(sysid, (first_ms + i * per_ms) / 1000, round(per - guard_s, 3))
+        Slot(sysid, (first_ms + depth_ms + i * per_ms) / 1000, round(per - guard_s, 3))
         for i, sysid in enumerate(oceano)
     ]
-    free_from = gcs_slot + per * len(oceano)
+    free_from = gcs_slot + depth_ms / 1000 + per * len(oceano)
     free = cycle - free_from - contention_per_s * cycle
     join_len = 0.0
     if join_minislot_s > 0 and free >= 2 * join_minislot_s:
@@ -332,6 +386,8 @@ def plan_channel(
         join_len,
         float(depth_bytes_per_s),
         float(cell_m),
+        first_ms / 1000 if depth_s else 0.0,
+        depth_s,
     )
 
 
@@ -341,6 +397,11 @@ PLAN_RECORD_SCHEMA = "oceano.link-plan/1"
 def plan_record(plan: ChannelPlan) -> dict[str, Any]:
     """``plan`` as a JSON object (:func:`plan_from_record` takes it back exactly): what a state DB
     keeps, so that a restarted GCS runs the plan its boats still keep to."""
+    depth = (
+        {"depth_slot_start_s": plan.depth_slot_start_s, "depth_slot_len_s": plan.depth_slot_len_s}
+        if plan.depth_slot_len_s
+        else {}
+    )
     return {
         "schema": PLAN_RECORD_SCHEMA,
         "plan_id": plan.plan_id,
@@ -359,6 +420,7 @@ def plan_record(plan: ChannelPlan) -> dict[str, Any]:
         "join_len_s": plan.join_len_s,
         "depth_bytes_per_s": plan.depth_bytes_per_s,
         "cell_m": plan.cell_m,
+        **depth,  # (only with a depth slot: the record of a plan without is what it was)
     }
 
 
@@ -451,6 +513,9 @@ def plan_from_record(doc: object) -> ChannelPlan:
         # (a record of a GCS before the depth summaries has neither: none planned, 5 m cells)
         num("depth_bytes_per_s", 0.0, 65535.0) if "depth_bytes_per_s" in doc else 0.0,
         num("cell_m", 0.1, 6553.5) if "cell_m" in doc else DEFAULT_CELL_M,
+        # (nor a depth slot: a record of a GCS before it)
+        num("depth_slot_start_s", 0.0, cycle) if "depth_slot_start_s" in doc else 0.0,
+        num("depth_slot_len_s", 0.0, cycle) if "depth_slot_len_s" in doc else 0.0,
     )
 
 
@@ -489,6 +554,8 @@ __all__ = [
     "DEFAULT_GUARD_S",
     "DEFAULT_SIGMAS",
     "DEFAULT_STEPS",
+    "DEPTH_FRAME_MAX_BYTES",
+    "DEPTH_SLOT_BYTES",
     "PLAN_RECORD_SCHEMA",
     "SURVEY_DEPTH_BYTES_PER_S",
     "ChannelPlan",
@@ -496,6 +563,7 @@ __all__ = [
     "Slot",
     "VesselTraffic",
     "batch_frame_bytes",
+    "depth_slot_s",
     "plan_channel",
     "plan_from_record",
     "plan_record",

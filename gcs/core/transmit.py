@@ -8,6 +8,11 @@ has not acknowledged (origin, link plan), then queued commands, then sub-waypoin
 vessel that does not yet keep to its slot gets only its setup, so the contended channel carries
 as little as possible. The slot is checked before a frame is encoded, so an unsent frame never
 takes a sequence number.
+
+On a plan with a depth slot the beacon also names the vessel whose turn in it this cycle is
+(:meth:`gcs.core.channel.Channel.depth_turn`: round robin over the vessels that hold the plan in
+force and are not lost); a cycle whose turn is nobody's is the GCS's, and its uplink runs on into
+the depth slot (its bytes are added to the uplink budget).
 """
 
 from __future__ import annotations
@@ -38,6 +43,10 @@ MAX_PLAN_RUN = 32  # slots one OCEANO_LINK_PLAN for several vessels can place (i
 FOR_MANY_BYTES = (
     2 + MAX_PLAN_RUN
 )  # OCEANO_LINK_PLAN's slot_step_ms and slot_order: only a plan for several fills them
+#: OCEANO_LINK_PLAN's depth_slot_len_ms, its last field: a plan without a depth slot leaves it empty
+#: (MAVLink 2 trims it), and its frame is priced as it was before the field (the same plans then fit
+#: the same cycles, to the byte).
+DEPTH_SLOT_FIELD_BYTES = 2
 
 
 @dataclass(frozen=True)
@@ -105,16 +114,30 @@ class GcsTransmitter:
         actions: list[Action] = []
         # The beacon's custom_mode (a GCS has no mode) carries the cycle in force (ms): a boat
         # whose plan has another cycle holds a slot that no longer exists and stops using it
-        # (when the cycle changes, every slot moves).
+        # (when the cycle changes, every slot moves). With a depth slot, also whose turn in it
+        # this cycle is.
+        budget = plan.uplink_bytes_per_cycle
+        turn: int | None = None
+        if plan.depth_slot_len_s > 0:
+            holders = {
+                v.sysid
+                for v in vessels
+                if v.plan_id_acked == plan.plan_id and v.vid in records and not records[v.vid].lost
+            }
+            turn = ch.depth_turn(plan, holders)
+            if turn:
+                self.stats["depth_turns"] = self.stats.get("depth_turns", 0) + 1
+            else:  # nobody's: the uplink runs on into the depth slot (and its guard)
+                budget += int((plan.depth_slot_len_s + plan.guard_s) * plan.bytes_per_s + 1e-6)
+                self.stats["depth_turns_uplink"] = self.stats.get("depth_turns_uplink", 0) + 1
         heartbeat = mav.MAVLink_heartbeat_message(
             mav.MAV_TYPE_GCS,
             mav.MAV_AUTOPILOT_INVALID,
             0,
-            min(0xFFFFFFFF, round(plan.cycle_s * 1000)),
+            dm.LinkPlan.beacon_mode(plan.cycle_s, turn),
             mav.MAV_STATE_ACTIVE,
             3,
         )
-        budget = plan.uplink_bytes_per_cycle
         self.stats["beacons"] += 1
         if self.keys.beacon_per_vessel:
             # Each boat holds only its own key: one beacon per vessel, signed for it; the extra
@@ -222,6 +245,7 @@ class GcsTransmitter:
             - FOR_MANY_BYTES
             + 2
             + span
+            - (0 if plan.depth_slot_len_s else DEPTH_SLOT_FIELD_BYTES)
         )
         if len(picked) < 2 or size > budget:
             return budget
@@ -270,6 +294,10 @@ class GcsTransmitter:
                 if item.msgid == mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN:
                     # a vessel's own plan leaves them empty (and MAVLink 2 trims them)
                     extra -= FOR_MANY_BYTES
+                    if not (
+                        isinstance(item.message, dm.LinkPlan) and item.message.depth_slot_len_s
+                    ):
+                        extra -= DEPTH_SLOT_FIELD_BYTES
                 if encoder.max_frame_len(item.msgid) + extra > budget:
                     return None, []  # checked before encoding: an unsent frame must not take a seq
                 data = encoder.encode(item.message, key=key)

@@ -56,7 +56,7 @@ import dialect as mav
 from dialect.modes import RoverMode
 from dialect.params import Param
 from dialect.signing import SignatureVerifier, unix_to_ticks
-from dialect.soundings import DepthReport
+from dialect.soundings import DEFAULT_CELL_M, DepthReport
 from dialect.stream import REJECTED_KINDS, Frame, FrameParser
 from dialect.units import e7_to_deg
 from planner import GeoOrigin
@@ -334,6 +334,13 @@ class VehicleCore:
         return self.schedule.plan
 
     @property
+    def cell_m(self) -> float:
+        """The survey lattice's cell size (m) the link plan in force gives (``cell_dm``), or the
+        default 5 m without one: what an on-board gridder grids the soundings in."""
+        plan = self.schedule.plan
+        return plan.cell_m if plan is not None else DEFAULT_CELL_M
+
+    @property
     def beacon_s(self) -> float | None:
         return self.schedule.beacon_s
 
@@ -477,8 +484,11 @@ class VehicleCore:
 
     def queue_depth(self, report: DepthReport, now_s: float) -> None:
         """The on-board gridder's closed cells and nadir depth (``report``, on the telemetry's
-        clock: :meth:`time_boot_ms`), for OCEANO_DEPTH_CELLS frames in the boat's slot after its
-        telemetry (:class:`~simulator.vehicle.telemetry.DepthFrames`)."""
+        clock: :meth:`time_boot_ms`), for OCEANO_DEPTH_CELLS frames: in the channel's depth slot
+        in the cycles whose beacon gives this boat its turn, or, under a plan without a depth
+        slot, in its own slot after its telemetry
+        (:class:`~simulator.vehicle.telemetry.DepthFrames`,
+        :class:`~simulator.vehicle.transmitter.Transmitter`)."""
         self.depth.queue(report, now_s)
 
     def receive(self, data: bytes, now_s: float) -> None:

@@ -9,8 +9,12 @@ boat's turn (the request alone in its minislot while the boat asks for a slot): 
 ``k`` starts when frame ``k − 1`` has left (its airtime at the radio's baud rate, at least
 ``min_gap_s``), and under a link plan only if it ends inside the slot it starts in. Without a
 plan each burst waits a random time first (unscheduled ALOHA access). After them comes the
-``filler`` (the depth summaries, :class:`simulator.vehicle.telemetry.DepthFrames`): under a plan
-only in a slot whose telemetry frame has gone, in the room left (it never displaces telemetry).
+``filler`` (the depth summaries, :class:`simulator.vehicle.telemetry.DepthFrames`). Under a plan
+with a depth slot (:mod:`gcs.core.linkplan`) it goes there, one frame packed to the slot's room,
+and only in the cycle whose beacon named this boat (:meth:`LinkSchedule.depth_window`): a boat
+that missed that beacon keeps quiet, as it cannot know whose turn it is. Under a plan without
+one, only in its own slot after that slot's telemetry frame, in the room left (it never displaces
+telemetry).
 It packs and, with a key, signs the frames; it never touches a socket or a clock.
 """
 
@@ -68,6 +72,7 @@ class LinkSchedule:
         self.plans_dropped: dict[
             str, int
         ] = {}  # why: "released" (named by the GCS), "silence", "cycle"
+        self.depth_turn = 0  # whose turn in the depth slot the last beacon gave (0: nobody's)
 
     def drop_plan(self, why: str) -> None:
         """Give the slot up: the boat asks for one again (or, hearing no GCS, talks freely)."""
@@ -125,13 +130,16 @@ class LinkSchedule:
         att = self.joining.attempt if self.joining is not None else None
         return att if att is not None and att[1] > now_s + 1e-9 else None
 
-    def beacon(self, now_s: float, cycle_ms: int = 0) -> None:
-        """The GCS's beacon at ``now_s``; ``cycle_ms`` the cycle it says is in force (0: unsaid).
+    def beacon(self, now_s: float, custom_mode: int = 0) -> None:
+        """The GCS's beacon at ``now_s``; ``custom_mode`` the cycle it says is in force (ms, 0:
+        unsaid) and whose turn in the depth slot this cycle is
+        (:meth:`dialect.messages.LinkPlan.beacon_fields`).
 
         A plan of another cycle is dropped: when the GCS changes the cycle every slot moves, and
         a boat still sending in its old one (its new plan not yet heard) sends into the others'
         slots and the GCS's own, where its new plan would come (the 12-boat demo, when the plan
         went from a 1 s to a 2 s cycle: three boats unheard for 30 s, then released)."""
+        cycle_ms, self.depth_turn = LinkPlan.beacon_fields(custom_mode)
         if (
             self.plan is not None
             and cycle_ms
@@ -168,6 +176,18 @@ class LinkSchedule:
         if start - 1e-9 <= now_s < end:
             return start, end
         return None
+
+    def depth_window(self, sysid: int) -> tuple[float, float] | None:
+        """The depth slot ``[start, end)`` of the cycle the last beacon began, if the plan has one
+        and that beacon gave its turn to ``sysid``; else None. Only that cycle's: a boat that
+        missed a beacon does not know whose turn the cycle is, and keeps quiet."""
+        plan = self.plan
+        if plan is None or self.beacon_s is None or not plan.depth_slot_len_s:
+            return None
+        if self.depth_turn != sysid:
+            return None
+        start = self.beacon_s + plan.depth_slot_start_s
+        return start, start + plan.depth_slot_len_s
 
     def next_slot_start(self, now_s: float) -> float | None:
         """When the next slot opens (None without a plan or a beacon)."""
@@ -243,6 +263,7 @@ class Transmitter:
         #: Sent after everything else, when ready: the depth summaries (see the module docstring).
         self.filler: Filler | None = None
         self._telemetry_slot: float | None = None  # the slot whose telemetry frame went
+        self._depth_sent: float | None = None  # the depth slot (its start) a frame went in
         self.stats = {"frames_out": 0, "bytes_out": 0, "telemetry_dropped": 0, "requests_missed": 0}
 
     def set_signing_key(self, key: bytes) -> None:
@@ -302,9 +323,35 @@ class Transmitter:
         holding = schedule.holding(now_s)
         frames: list[bytes] = []
         frames += self._drain_queues(now_s, horizon_s, holding)
-        if self.filler is not None and not holding and not self._acks and not self._telem:
+        plan = schedule.plan
+        if plan is not None and plan.depth_slot_len_s:
+            if self.filler is not None:
+                frames += self._drain_depth_slot(now_s, horizon_s)
+        elif self.filler is not None and not holding and not self._acks and not self._telem:
             frames += self._drain_filler(now_s, horizon_s)
         return frames
+
+    def _drain_depth_slot(self, now_s: float, horizon_s: float) -> list[bytes]:
+        """The filler, once, in the depth slot of a cycle whose beacon gave this boat its turn."""
+        filler = self.filler
+        assert filler is not None
+        window = self.schedule.depth_window(self.sysid)
+        if window is None or self._depth_sent == round(window[0], 6):
+            return []
+        start = max(now_s, self._busy_until, window[0])
+        if start > now_s + horizon_s + 1e-9 or start >= window[1] or not filler.ready(now_s):
+            return []
+        room = int((window[1] - start) * self.config.baud / self.config.bits_per_byte + 1e-6)
+        if self._mav.signing.sign_outgoing:
+            room -= 13  # the filler measures its frame unsigned
+        filler.fit(room)
+        n = filler.measure()
+        if not n or n > room:
+            return []
+        self._depth_sent = round(window[0], 6)
+        frame = self._pack(filler)
+        self._busy_until = start + max(self.airtime_s(len(frame)), self.config.min_gap_s)
+        return [frame]
 
     def _drain_filler(self, now_s: float, horizon_s: float) -> list[bytes]:
         """The filler, once, in the room the slot has left after its telemetry frame."""
@@ -440,6 +487,9 @@ class Transmitter:
                 nxt = self.schedule.next_slot_start(now_s)
                 if nxt is not None:
                     t = max(t, nxt)
+        depth = self.schedule.depth_window(self.sysid) if self.filler is not None else None
+        if depth is not None and depth[1] > now_s and self._depth_sent != round(depth[0], 6):
+            t = min(t, max(now_s, depth[0]))  # this cycle's turn in the depth slot
         return t
 
 

@@ -193,6 +193,7 @@ class OceanoUplink:
             and plan.sample_rate_hz > 0
             and plan.batch_len >= 1
             and plan.slot_start_s + plan.slot_len_s <= plan.cycle_s + 1e-9
+            and plan.depth_slot_start_s + plan.depth_slot_len_s <= plan.cycle_s + 1e-9
         )
         if not ok:
             self._ack(ev, MSG_LINK_PLAN, plan.plan_id, Result.INVALID)
@@ -204,6 +205,8 @@ class OceanoUplink:
             slot_start_s=plan.slot_start_s * k,
             slot_len_s=plan.slot_len_s * k,
             std_interval_s=plan.std_interval_s * k,
+            depth_slot_start_s=plan.depth_slot_start_s * k,
+            depth_slot_len_s=plan.depth_slot_len_s * k,
         )
         self.telemetry.restart_streams()
         if self.schedule.joining is not None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import dialect as mav
 from dialect.budget import realistic_depth_cells
 from dialect.messages import DepthCells, LinkPlan
 from dialect.soundings import DepthReport
@@ -71,3 +72,99 @@ def test_few_cells_wait_for_the_max_age_and_the_queue_drops_the_oldest() -> None
     report = DepthCells.from_mavlink(msg).report
     first = realistic_depth_cells(rows=2)[4][1]
     assert len(report.cells) == 10 and (report.cells[0].i, report.cells[0].j) == (first.i, first.j)
+
+
+# -- the shared depth slot ------------------------------------------------------------------------
+DEPTH_START_S, DEPTH_LEN_S = 0.128, 0.100  # the 12-boat plan's: after the GCS slot, 96 B
+
+
+def _slotted_bench(**config) -> Bench:
+    """A boat holding slot 0.40..0.465 of a 1 s plan with a depth slot at 0.128..0.228."""
+    b = Bench(config=VehicleConfig(**(STANDALONE | config)))
+    b.heartbeat()
+    b.run(0.3)
+    plan = LinkPlan(
+        1,
+        42,
+        5.0,
+        5,
+        cycle_s=1.0,
+        slot_start_s=0.40,
+        slot_len_s=0.065,
+        depth_slot_start_s=DEPTH_START_S,
+        depth_slot_len_s=DEPTH_LEN_S,
+    )
+    b.send(plan.to_mavlink())
+    b.t = 1.0
+    return b
+
+
+def _cycles(b: Bench, turns: list[int | None]) -> list[tuple[float, object]]:
+    """One 1 s cycle per entry: a beacon naming that system id's depth turn (None: the beacon is
+    lost), polled every ms; the frames sent, with the cycle's start time."""
+    out = []
+    for turn in turns:
+        start = b.t
+        if turn is not None:
+            b.send(
+                mav.MAVLink_heartbeat_message(
+                    mav.MAV_TYPE_GCS,
+                    mav.MAV_AUTOPILOT_INVALID,
+                    0,
+                    LinkPlan.beacon_mode(1.0, turn),
+                    mav.MAV_STATE_ACTIVE,
+                    3,
+                )
+            )
+        out += [(start, t, f) for t, f in b.run(start + 1.0, dt_s=0.001)]
+    return out
+
+
+def test_the_beacon_carries_the_cycle_and_the_depth_turn() -> None:
+    assert LinkPlan.beacon_mode(1.0) == 1000  # no depth slot: the cycle alone, as before
+    assert LinkPlan.beacon_mode(1.0, 0) == 1000
+    mode = LinkPlan.beacon_mode(2.5, 7)
+    assert mode == 2500 + (7 << 16) and LinkPlan.beacon_fields(mode) == (2500, 7)
+    back = LinkPlan.from_mavlink(
+        LinkPlan(
+            3, 1, 5.0, 5, 1.0, 0.4, 0.065, depth_slot_start_s=0.128, depth_slot_len_s=0.1
+        ).to_mavlink()
+    )
+    assert (back.depth_slot_start_s, back.depth_slot_len_s) == (0.128, 0.1)
+
+
+def test_depth_goes_in_the_depth_slot_only_in_the_boats_turn() -> None:
+    b = _slotted_bench(depth_min_cells=7)
+    _queue_rows(b, 12)  # 84 cells: more than two 96 B frames hold
+    sent = _cycles(b, [2, 1, 2, None, 1, 1])
+    depth = [(start, t, f) for start, t, f in sent if f.message.get_type() == "OCEANO_DEPTH_CELLS"]
+    # one frame in each cycle whose beacon named boat 1 (the 2nd, 5th and 6th), none in the others
+    assert [round(start) for start, _, _ in depth] == [2, 5, 6]
+    for start, t, f in depth:
+        # inside the depth slot of that beacon's cycle, and within its 96 B
+        assert t - start >= DEPTH_START_S - 1e-6 and t - start + _air(f) <= DEPTH_START_S + 0.1
+        assert len(f.raw) <= 96
+    cells = [len(DepthCells.from_mavlink(f.message).report.cells) for _, _, f in depth]
+    assert cells[0] >= 30 and sum(cells) == 84 and b.core.depth.waiting == 0, cells
+    # telemetry still went in its own slot every cycle, beacon heard or not (the first cycle
+    # after the plan gathers its batch)
+    telemetry = [(start, t) for start, t, f in sent if f.message.get_type() == "OCEANO_TELEMETRY"]
+    assert sorted({round(s) for s, _ in telemetry}) == [2, 3, 4, 5, 6]
+    assert all(0.40 - 1e-6 <= t - s <= 0.465 for s, t in telemetry)
+
+
+def test_a_boat_that_missed_the_beacon_keeps_quiet_in_the_depth_slot() -> None:
+    b = _slotted_bench(depth_min_cells=7)
+    _queue_rows(b, 8)  # 56 cells: more than one frame holds
+    sent = _cycles(b, [1, None, None])  # its turn, then two cycles without a beacon heard
+    depth = [round(s) for s, _, f in sent if f.message.get_type() == "OCEANO_DEPTH_CELLS"]
+    assert depth == [1] and b.core.depth.waiting > 0  # cells left, yet the next cycles quiet
+    assert b.core.schedule.depth_turn == 1  # (the last beacon heard named it: not counted on)
+
+
+def test_the_boat_reads_the_plans_cell_size() -> None:
+    b = Bench(config=VehicleConfig(**STANDALONE))
+    assert b.core.cell_m == 5.0  # no plan: the default lattice
+    b.heartbeat()
+    b.send(LinkPlan(1, 7, 5.0, 5, 1.0, 0.4, 0.065, cell_m=2.5).to_mavlink())
+    assert b.core.cell_m == 2.5
