@@ -57,6 +57,7 @@ Example ``gcs.toml``::
     cycle_s = 1.0
     uplink_reserve = 0.15
     guard_s = 0.005                        # the radio's turnaround between slots (s)
+    # depth_bytes_per_s = 8                # the depth slot's share a boat (default 8 with a survey)
 
     [registry]
     lost_after_s = 3.0
@@ -112,6 +113,7 @@ from planner import GeoOrigin
 
 from .bus.gate import LOOPBACK
 from .core import CoreConfig
+from .core.linkplan import SURVEY_DEPTH_BYTES_PER_S
 from .errors import ConfigError
 from .link.urls import LinkUrlError, parse_url
 from .vessel_id import MAX_NETWORK, VesselIdError
@@ -259,6 +261,9 @@ class RadioConfig(_Table):
     guard_s: Annotated[float, Meta(ge=0, lt=1)] = (
         _CORE.guard_s
     )  # the radio's turnaround between slots
+    # The boats' depth summaries (OCEANO_DEPTH_CELLS) the plan's depth slot carries, B/s a boat;
+    # none: the survey's 8 B/s with a [survey] area, else 0 (no depth slot).
+    depth_bytes_per_s: Annotated[float, Meta(ge=0, le=960)] | None = None
 
 
 class RegistryConfig(_Table):
@@ -400,6 +405,13 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
             cycle_s=r.cycle_s,
             uplink_reserve=r.uplink_reserve,
             guard_s=r.guard_s,
+            depth_bytes_per_s=(
+                r.depth_bytes_per_s
+                if r.depth_bytes_per_s is not None
+                else SURVEY_DEPTH_BYTES_PER_S
+                if self.survey.area
+                else 0.0
+            ),
             spacing_m=p.spacing_m,
             window_points=p.window_points,
             roster=frozenset(a.roster),
