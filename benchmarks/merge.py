@@ -5,7 +5,12 @@
    for 1 M soundings of a 10 Hz multibeam (256 beams) along a 5 Hz track, against a Python loop
    doing the same per sounding (``bisect`` and ``math``) on a 20 000-sounding slice. The
    issue's target: ≥ 1 M soundings/s on one core.
-2. Gridding (:func:`gcs.survey.merge.grid_soundings`) of the same soundings, per second.
+   The soundings go through the boats' one log format: written by the boat's
+   :class:`simulator.vehicle.soundings.SoundingLog` to a temporary file and read back by the
+   merge's :func:`gcs.survey.merge.read_sounding_log` (a memory map), timed against reading the
+   whole file into memory (``np.frombuffer`` over ``read_bytes``, what a naive reader does).
+2. Gridding (:func:`gcs.survey.merge.grid_soundings`) of the same soundings, per second, with
+   their vertical σ from the log's sonar metadata (:func:`gcs.survey.merge.vertical_sigma_m`).
 3. The RTS smoother's backward pass (:func:`estimator.smoother.rts_smooth`) over an hour of a
    boat at 5 Hz (18 000 steps), against filterpy's ``rts_smoother`` on the same history.
 
@@ -18,7 +23,9 @@ import bisect
 import math
 import os
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -27,7 +34,15 @@ from filterpy.kalman import rts_smoother
 
 from estimator import Measurement, VesselFilter
 from estimator.smoother import FilterHistory, rts_smooth
-from gcs.survey.merge import Track, georeference, grid_soundings
+from gcs.survey.merge import (
+    Track,
+    georeference,
+    grid_soundings,
+    read_sounding_log,
+    vertical_sigma_m,
+)
+from simulator.sonar import SonarSpec
+from simulator.vehicle.soundings import SOUNDING_DTYPE, SoundingLog
 
 
 def _track(seconds: float) -> Track:
@@ -92,15 +107,51 @@ def _best(fn, repeat: int = 3) -> float:
     return best
 
 
+def _log_records(pings: int, beams: int, tr: Track, rng: np.random.Generator) -> np.ndarray:
+    """A 10 Hz multibeam's records over a 10 m flat bottom along ``tr`` (the boat's own pose)."""
+    t = np.repeat(np.arange(pings) / 10.0 + 0.05, beams)
+    ang = np.tile(np.linspace(-np.pi / 3, np.pi / 3, beams), pings)
+    rec = np.zeros(t.size, SOUNDING_DTYPE)
+    rec["t_ms"] = np.round(t * 1e3)
+    rec["beam"] = np.tile(np.arange(beams), pings)
+    rec["range_m"] = 10.0 / np.cos(ang) + rng.normal(0, 0.02, t.size)
+    rec["angle_rad"] = ang
+    rec["x_m"] = np.interp(t, tr.t_s, tr.x_m)
+    rec["y_m"] = np.interp(t, tr.t_s, tr.y_m)
+    rec["heading_rad"] = np.interp(t, tr.t_s, tr.heading_rad)
+    rec["depth_m"] = rec["range_m"] * np.cos(ang)
+    rec["temp_c"] = 12.0
+    return rec
+
+
 def main() -> None:
     rng = np.random.default_rng(1)
     n = 1_000_000
     beams = 256
     pings = n // beams
     tr = _track(pings / 10.0 + 1.0)
-    t = np.repeat(np.arange(pings) / 10.0 + 0.05, beams)
-    ang = np.tile(np.linspace(-np.pi / 3, np.pi / 3, beams), pings)
-    rng_m = 10.0 / np.cos(ang) + rng.normal(0, 0.02, t.size)
+    spec = SonarSpec(beams=beams, draft_m=0.0)
+    origin = {"lat_deg": 57.0525, "lon_deg": 9.927, "alt_m": 0.0}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "boat1.snd"
+        with path.open("wb") as fh, SoundingLog(fh, sysid=1, origin=origin, spec=spec) as boat:
+            boat.append(_log_records(pings, beams, tr, rng))
+        size = path.stat().st_size
+        header = size - boat.records * SOUNDING_DTYPE.itemsize
+        read = _best(lambda: np.asarray(read_sounding_log(path).records["range_m"]).sum())
+        naive = _best(
+            lambda: np.frombuffer(path.read_bytes(), SOUNDING_DTYPE, offset=header)["range_m"].sum()
+        )
+        log = read_sounding_log(path)
+        rec = np.array(log.records)  # in memory before the temporary file goes
+        sig = vertical_sigma_m(log)
+    print(
+        f"read the boat's log of {rec.size} soundings ({size / 1e6:.1f} MB) and sum a field: "
+        f"{read * 1e3:.1f} ms memory-mapped; whole file read in {naive * 1e3:.1f} ms; "
+        f"read / memory map = {naive / read:.2f}×"
+    )
+    t = rec["t_ms"] * 1e-3
+    rng_m, ang = rec["range_m"].astype(float), rec["angle_rad"].astype(float)
     n = t.size
     vec = _best(lambda: georeference(t, rng_m, ang, tr))
     m = 20_000
@@ -116,8 +167,7 @@ def main() -> None:
         f"  per-sounding Python loop: {l_rate / 1e3:.0f} k soundings/s; vectorised / loop = "
         f"{v_rate / l_rate:.0f}× (agree within {agree:.1e} m)"
     )
-    depth = rng_m * np.cos(ang)
-    sig = np.full(n, 0.02)
+    depth = rec["depth_m"].astype(float)
     g = _best(lambda: grid_soundings(placed.x_m, placed.y_m, depth, sig, 5.0))
     print(f"grid {n} soundings into 5 m cells: {g * 1e3:.1f} ms, {n / g / 1e6:.2f} M soundings/s")
 

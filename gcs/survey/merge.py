@@ -1,16 +1,19 @@
 """After recovery: the final grid from the boats' full-rate sounding logs, re-georeferenced with
 the GCS's smoothed fused track.
 
-The boats log every sounding with their own navigation position (:data:`RECORD`); the GCS fused
-every sample it heard into a better track (the paper's point: 0.11 m against raw GNSS's 0.70 m),
-and after the run the whole track is known, so it can be smoothed forward and backward. The
-merge:
+The boats log every sounding with their own navigation position; the GCS fused every sample it
+heard into a better track (the paper's point: 0.11 m against raw GNSS's 0.70 m), and after the
+run the whole track is known, so it can be smoothed forward and backward. The merge:
 
-1. **Reads each log** (:func:`read_sounding_log`): 8-byte magic :data:`MAGIC`, a uint32 LE length
-   L, L bytes of UTF-8 JSON ``{"sysid", "origin": {"lat_deg", "lon_deg", "alt_m"}, "sonar",
-   "draft_m"}``, then little-endian :data:`RECORD` rows: ``t_ms`` the vessel's boot clock (the
-   telemetry's), ``angle_rad`` across-track from nadir (+ starboard), ``x_m, y_m`` the boat's own
-   position (local ENU), ``heading_rad`` ENU yaw, ``depth_m = range·cos(angle) + draft``.
+1. **Reads each log** (:func:`read_sounding_log`) in the boat's one format, through the boat's
+   own reader (:func:`simulator.vehicle.soundings.read_sounding_log`; the layout is in
+   :mod:`simulator.vehicle.soundings`' docstring: magic :data:`MAGIC`, a version, JSON metadata,
+   packed :data:`SOUNDING_DTYPE` records). Per record: ``t_ms`` the vessel's boot clock (the
+   telemetry's), ``range_m`` slant range, ``angle_rad`` across-track from nadir (+ starboard),
+   ``x_m, y_m`` the boat's own position (local ENU), ``heading_rad`` ENU yaw,
+   ``depth_m = range·cos(angle) + draft``. A log cut short (power lost) is read up to its last
+   whole record and the cut bytes are counted (``cut_bytes`` per log in ``merge.json``); a cut
+   header, another magic or version, or records of another layout are a :class:`MergeError`.
 2. **Rebuilds the fused track** from the tlog (:func:`tracks_from_tlog`): the frames go through a
    fresh :class:`~gcs.core.GcsCore` exactly as ``oceano replay`` does, with a :class:`Fusion` that
    also keeps each vessel's samples (on the vessel's boot clock, as the GCS fused them). Those are
@@ -31,7 +34,8 @@ merge:
 5. **Compares** with a live grid GeoTIFF if given (:func:`compare_live`): RMS difference and the
    cells that differ by more than twice their combined u95.
 
-A sounding's vertical 1σ is the sounder's spec ``√(a² + (b·depth)²) / cos(angle)`` (outer beams
+A sounding's vertical 1σ is the sounder's data sheet as the boat's sonar models it
+(:meth:`simulator.sonar.SonarSpec.sigma_m`: ``(a + b·depth) / cos(angle)``, outer beams
 noisier), ``a``/``b`` from the log's ``sonar`` metadata (``sigma_a_m``, ``sigma_b``) or
 :data:`DEFAULT_SIGMA_A_M`, :data:`DEFAULT_SIGMA_B`. Depth is not tide-reduced.
 """
@@ -40,6 +44,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +56,10 @@ from dialect.messages import GCS_SYSTEM_ID, VesselSample
 from dialect.soundings import DEFAULT_CELL_M
 from estimator import Measurement, VesselFilter
 from estimator.smoother import FilterHistory, smooth_run
+from simulator.errors import SimulatorParameterError, SoundingLogError
+from simulator.sonar import SonarSpec
+from simulator.vehicle import soundings as boatlog
+from simulator.vehicle.soundings import MAGIC, SOUNDING_DTYPE
 
 from ..core import CoreConfig, GcsCore, Publish
 from ..core.fusion import FusedState, Fusion, to_estimator
@@ -58,27 +67,14 @@ from ..errors import SurveyError, TlogError
 from ..records.replay import source_system
 from ..records.tlog import read_tlogs
 
-MAGIC = b"OCNSND1\n"
-#: One sounding, little-endian (the boat's :mod:`simulator.vehicle.soundings` writes the same).
-RECORD = np.dtype(
-    [
-        ("t_ms", "<u4"),
-        ("beam", "<u2"),
-        ("range_m", "<f4"),
-        ("angle_rad", "<f4"),
-        ("x_m", "<f4"),
-        ("y_m", "<f4"),
-        ("heading_rad", "<f4"),
-        ("depth_m", "<f4"),
-        ("temp_c", "<f4"),
-    ]
-)
-MAX_HEADER = 1 << 20
 DEFAULT_SIGMA_A_M = 0.01
 DEFAULT_SIGMA_B = 0.001
 MAX_CELLS = 50_000_000  # a raster larger than this is an error (a stray position, not a survey)
 _ANGULAR = np.arange(9) == 6  # the heading, in the estimator's state order
 _IX, _IVX, _IY, _IVY, _IH = 0, 1, 3, 4, 6
+#: The log's metadata length, a u4 at byte 12 (simulator/vehicle/soundings.py's docstring); read
+#: only to count the cut bytes of a log without one whole record (no memory map to ask).
+_META_LENGTH = struct.Struct("<12xI")
 
 
 class MergeError(SurveyError):
@@ -87,8 +83,11 @@ class MergeError(SurveyError):
 
 # ------------------------------------------------------------------------------ sounding logs
 @dataclass(frozen=True)
-class SoundingLog:
-    """One boat's sounding log: its metadata and its records (:data:`RECORD`, in file order)."""
+class RecoveredLog:
+    """One boat's sounding log as the merge reads it back (the boat's writer is
+    :class:`simulator.vehicle.soundings.SoundingLog`): its metadata and its records
+    (:data:`SOUNDING_DTYPE`, in file order, memory-mapped read-only); ``cut_bytes`` the bytes
+    after its last whole record (a log cut short when the boat lost power), not read."""
 
     path: Path
     sysid: int
@@ -96,45 +95,48 @@ class SoundingLog:
     sonar: dict[str, Any]
     draft_m: float
     records: np.ndarray
+    cut_bytes: int = 0
 
 
-def read_sounding_log(path: str | Path) -> SoundingLog:
-    """Read a sounding log; :class:`MergeError` naming the file on a wrong magic, a bad header,
-    or a body that is not a whole number of records."""
+def read_sounding_log(path: str | Path) -> RecoveredLog:
+    """Read a boat's sounding log (:func:`simulator.vehicle.soundings.read_sounding_log`).
+
+    A log cut short is read up to its last whole record (the rest counted in ``cut_bytes``);
+    :class:`MergeError` naming the file on a file that cannot be read, another magic or version,
+    a header cut short, metadata without a valid ``sysid`` and ``origin``, or records of another
+    layout than :data:`SOUNDING_DTYPE`.
+    """
     p = Path(path)
     try:
-        data = p.read_bytes()
+        meta, records = boatlog.read_sounding_log(p)
+        size = p.stat().st_size
+        if isinstance(records, np.memmap):
+            header = int(records.offset)
+        else:  # no whole record: the header is its fixed 16 bytes and the metadata
+            with p.open("rb") as fh:
+                header = _META_LENGTH.size + _META_LENGTH.unpack(fh.read(_META_LENGTH.size))[0]
     except OSError as exc:
         raise MergeError(f"{p}: cannot read the sounding log ({exc.strerror or exc})") from None
-    if data[: len(MAGIC)] != MAGIC:
-        raise MergeError(
-            f"{p}: not a sounding log (magic {data[: len(MAGIC)]!r}, expected {MAGIC!r})"
-        )
-    if len(data) < len(MAGIC) + 4:
-        raise MergeError(f"{p}: truncated in the header ({len(data)} bytes)")
-    n = int.from_bytes(data[len(MAGIC) : len(MAGIC) + 4], "little")
-    start = len(MAGIC) + 4 + n
-    if n > MAX_HEADER or start > len(data):
-        raise MergeError(f"{p}: truncated in the header (metadata of {n} bytes, file {len(data)})")
+    except SoundingLogError as exc:
+        why = str(exc).removeprefix(f"sounding log {str(p)!r}: ")
+        raise MergeError(f"{p}: not a sounding log this merge reads: {why}") from None
+    if records.dtype != SOUNDING_DTYPE:
+        raise MergeError(f"{p}: records of dtype {records.dtype}, need SOUNDING_DTYPE")
+    fields = [[name, SOUNDING_DTYPE[name].str] for name in SOUNDING_DTYPE.names or ()]
+    if meta.get("fields", fields) != fields:
+        raise MergeError(f"{p}: records with fields {meta['fields']!r}, need {fields!r}")
     try:
-        meta = json.loads(data[len(MAGIC) + 4 : start].decode("utf-8"))
         sysid = int(meta["sysid"])
         o = meta["origin"]
         origin = (float(o["lat_deg"]), float(o["lon_deg"]), float(o.get("alt_m", 0.0)))
-        draft = float(meta.get("draft_m", 0.0))
         sonar = dict(meta.get("sonar") or {})
-    except (UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        draft = float(sonar.get("draft_m", meta.get("draft_m", 0.0)))
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise MergeError(f"{p}: bad metadata ({type(exc).__name__}: {exc})") from None
     if not 1 <= sysid <= 254 or not (abs(origin[0]) <= 90 and abs(origin[1]) <= 180):
         raise MergeError(f"{p}: metadata sysid {sysid} or origin {origin[:2]} out of range")
-    body = len(data) - start
-    if body % RECORD.itemsize:
-        raise MergeError(
-            f"{p}: truncated: {body} bytes of records is not a multiple of {RECORD.itemsize} "
-            f"(the last {body % RECORD.itemsize} bytes are a cut record)"
-        )
-    records = np.frombuffer(data, dtype=RECORD, offset=start)
-    return SoundingLog(p, sysid, origin, sonar, draft, records)
+    cut = size - header - records.size * SOUNDING_DTYPE.itemsize
+    return RecoveredLog(p, sysid, origin, sonar, draft, records, cut)
 
 
 # ------------------------------------------------------------------------------- fused tracks
@@ -339,13 +341,18 @@ def own_positions(records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def vertical_sigma_m(log: SoundingLog) -> np.ndarray:
-    """Each sounding's vertical 1σ, m (the module docstring's sounder spec)."""
-    a = float(log.sonar.get("sigma_a_m", DEFAULT_SIGMA_A_M))
-    b = float(log.sonar.get("sigma_b", DEFAULT_SIGMA_B))
-    d = log.records["depth_m"].astype(float)
-    cos = np.maximum(np.cos(log.records["angle_rad"].astype(float)), 0.1)
-    return np.sqrt(a * a + (b * d) ** 2) / cos
+def vertical_sigma_m(log: RecoveredLog) -> np.ndarray:
+    """Each sounding's vertical 1σ, m: the sounder's data sheet as the boat's sonar states it
+    (:meth:`simulator.sonar.SonarSpec.sigma_m`, ``(a + b·depth) / cos(angle)``), ``a``, ``b``
+    from the log's ``sonar`` metadata."""
+    try:
+        spec = SonarSpec(
+            sigma_a_m=float(log.sonar.get("sigma_a_m", DEFAULT_SIGMA_A_M)),
+            sigma_b=float(log.sonar.get("sigma_b", DEFAULT_SIGMA_B)),
+        )
+    except (SimulatorParameterError, TypeError, ValueError) as exc:
+        raise MergeError(f"{log.path}: the sonar's noise model: {exc}") from None
+    return spec.sigma_m(log.records["depth_m"], log.records["angle_rad"])
 
 
 # ------------------------------------------------------------------------------------ the grid
@@ -615,6 +622,7 @@ def merge(
                 "file": str(log.path),
                 "sysid": log.sysid,
                 "soundings": int(rec.size),
+                "cut_bytes": log.cut_bytes,
                 "placed": n_in,
                 "outside_track": int(rec.size - n_in),
                 "shift_m": _stats(shift),
@@ -670,11 +678,11 @@ def merge(
 
 __all__ = [
     "MAGIC",
-    "RECORD",
+    "SOUNDING_DTYPE",
     "GridArrays",
     "MergeError",
     "Placed",
-    "SoundingLog",
+    "RecoveredLog",
     "Track",
     "compare_live",
     "georeference",

@@ -50,7 +50,8 @@ def test_end_to_end_writes_a_geotiff_that_reads_back(run, capsys) -> None:
         assert crs == CRS.from_proj4(
             "+proj=ortho +lat_0=57.0525 +lon_0=9.927 +ellps=WGS84 +units=m"
         )
-        assert crs.coordinate_operation.method_name == "Orthographic"
+        op = crs.coordinate_operation
+        assert op is not None and op.method_name == "Orthographic"
         assert src.res == (5.0, 5.0)
         depth, u95, hits = src.read(1), src.read(2), src.read(3)
         assert hits.sum() == 2 * t.size * 9 == fig["grid"]["soundings"]
@@ -101,13 +102,28 @@ def test_a_state_db_without_networks_is_accepted(run, capsys, tmp_path) -> None:
     assert code == 1 and "no.db: no such state DB" in err
 
 
-@pytest.mark.parametrize("bad", ["truncated", "magic", "outside"])
+def test_a_log_cut_in_its_last_record_merges_and_counts_the_cut_bytes(
+    run, capsys, tmp_path
+) -> None:
+    _, tlog, logs, t = run
+    p = tmp_path / "cut.snd"
+    p.write_bytes(logs[0].read_bytes()[:-7])  # the boat lost power mid-record
+    code, out, err = _merge(capsys, p, logs[1], "--tlog", tlog, "--out", tmp_path / "o")
+    assert code == 0, err
+    assert "cut.snd: vessel 1" in out
+    fig = json.loads((tmp_path / "o" / "merge.json").read_text())
+    assert [log["cut_bytes"] for log in fig["logs"]] == [27, 0]
+    assert fig["logs"][0]["soundings"] == t.size * 9 - 1
+    assert fig["grid"]["soundings"] == 2 * t.size * 9 - 1
+
+
+@pytest.mark.parametrize("bad", ["header", "magic", "outside"])
 def test_bad_inputs_exit_1_naming_the_file(run, capsys, tmp_path, bad) -> None:
     _, tlog, logs, _ = run
     p = tmp_path / f"{bad}.snd"
-    if bad == "truncated":
-        p.write_bytes(logs[0].read_bytes()[:-7])
-        why = "truncated"
+    if bad == "header":
+        p.write_bytes(logs[0].read_bytes()[:40])  # cut inside the JSON metadata
+        why = "header cut short"
     elif bad == "magic":
         p.write_bytes(b"NOTSND1\n" + logs[0].read_bytes()[8:])
         why = "not a sounding log"

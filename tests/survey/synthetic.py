@@ -1,10 +1,9 @@
-"""Synthetic inputs of the merge tests: a boat's track, its tlog and its sounding log, written
-here in the documented formats (not by the simulator's or the GCS's writers)."""
+"""Synthetic inputs of the merge tests: a boat's track and its tlog (written here in the
+documented format), and its sounding log, written by the boat's own writer
+(:class:`simulator.vehicle.soundings.SoundingLog`): one format, the one the boats write."""
 
 from __future__ import annotations
 
-import json
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -12,36 +11,31 @@ import numpy as np
 from dialect import messages as dm
 from dialect.stream import Encoder
 from gcs.records.tlog import TlogWriter
+from simulator.sonar import SonarSpec
+from simulator.vehicle.soundings import SOUNDING_DTYPE, SoundingLog
 
-MAGIC = b"OCNSND1\n"
-RECORD = np.dtype(
-    [
-        ("t_ms", "<u4"),
-        ("beam", "<u2"),
-        ("range_m", "<f4"),
-        ("angle_rad", "<f4"),
-        ("x_m", "<f4"),
-        ("y_m", "<f4"),
-        ("heading_rad", "<f4"),
-        ("depth_m", "<f4"),
-        ("temp_c", "<f4"),
-    ]
-)
 ORIGIN = {"lat_deg": 57.0525, "lon_deg": 9.927, "alt_m": 0.0}
 T0_MS = 1_000_000  # the boat's boot clock at the first sample
+#: The sounder of :func:`soundings`: 9 beams over ±60°, the transducer 0.3 m down.
+SPEC = SonarSpec(beams=9, draft_m=0.3)
 
 
 def write_log(
-    path: Path, records: np.ndarray, sysid: int = 1, origin: dict | None = None, draft_m=0.3
+    path: Path,
+    records: np.ndarray,
+    sysid: int = 1,
+    origin: dict | None = None,
+    spec: SonarSpec = SPEC,
+    chunk_records: int = 1000,
 ) -> Path:
-    meta = {
-        "sysid": sysid,
-        "origin": origin or ORIGIN,
-        "sonar": {"kind": "multibeam", "beams": 9},
-        "draft_m": draft_m,
-    }
-    head = json.dumps(meta).encode()
-    path.write_bytes(MAGIC + struct.pack("<I", len(head)) + head + records.astype(RECORD).tobytes())
+    """``records`` (:data:`SOUNDING_DTYPE`) as the boat logs them, through its writer."""
+    with (
+        path.open("wb") as fh,
+        SoundingLog(
+            fh, sysid=sysid, origin=origin or ORIGIN, spec=spec, chunk_records=chunk_records
+        ) as log,
+    ):
+        log.append(np.asarray(records, dtype=SOUNDING_DTYPE))
     return path
 
 
@@ -95,14 +89,14 @@ def soundings(
     tt = np.repeat(t_s, beams)
     ang = np.tile(angles, t_s.size)
     x, y, _, _, h = truth(tt, 40.0 * (sysid - 1))
-    draft = 0.3
+    draft = SPEC.draft_m
     # the sea floor under each beam (true position of the footprint)
     rng_guess = (10.0 - draft) / np.cos(ang)
     across = rng_guess * np.sin(ang)
     fx, fy = x + across * np.sin(h), y - across * np.cos(h)
     depth = np.full(tt.shape, 10.0) if depth_fn is None else depth_fn(fx, fy)
     rng_m = (depth - draft) / np.cos(ang)
-    rec = np.zeros(tt.size, RECORD)
+    rec = np.zeros(tt.size, SOUNDING_DTYPE)
     rec["t_ms"] = np.round(T0_MS + tt * 1e3)
     rec["beam"] = np.tile(np.arange(beams), t_s.size)
     rec["range_m"] = rng_m

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+import rasterio
 
 from gcs.survey.merge import (
     MergeError,
@@ -18,7 +20,11 @@ from gcs.survey.merge import (
     read_sounding_log,
     tracks_from_tlog,
 )
-from tests.survey.synthetic import RECORD, T0_MS, soundings, truth, write_log, write_tlog
+from planner.geodesy import GeoOrigin
+from simulator.seabed import limfjord_seabed
+from simulator.sonar import Sonar, SonarSpec
+from simulator.vehicle.soundings import MAGIC, SOUNDING_DTYPE, SoundingLog, ping_records
+from tests.survey.synthetic import ORIGIN, T0_MS, soundings, truth, write_log, write_tlog
 
 
 def _line_track(heading_rad: float, t_s=None, x0=100.0, y0=50.0, speed=2.0, sigma=0.1) -> Track:
@@ -149,24 +155,70 @@ def test_grid_soundings_weights_by_variance_and_counts_hits() -> None:
     assert np.isnan(g.depth_m[0, 0])
 
 
-def test_reader_round_trips_and_names_the_file_on_bad_input(tmp_path: Path) -> None:
+def test_reader_round_trips_the_boats_format_and_names_the_file_on_bad_input(
+    tmp_path: Path,
+) -> None:
     rec = soundings(np.arange(0.0, 2.0, 0.2))
     p = write_log(tmp_path / "boat1.snd", rec, sysid=7)
+    data = p.read_bytes()
+    assert data[:8] == MAGIC == b"OCSNDLOG"
     log = read_sounding_log(p)
     assert log.sysid == 7 and log.draft_m == 0.3 and log.origin[0] == 57.0525
-    assert np.array_equal(log.records, rec.astype(RECORD))
+    assert log.sonar["sigma_a_m"] == 0.01 and log.sonar["beams"] == 9
+    assert log.records.dtype == SOUNDING_DTYPE and log.cut_bytes == 0
+    assert np.array_equal(log.records, rec)
+    # power lost mid-record: the whole records are read, the 29 bytes of the cut one counted
     cut = tmp_path / "cut.snd"
-    cut.write_bytes(p.read_bytes()[:-5])
-    with pytest.raises(MergeError, match=r"cut\.snd: truncated: .*the last 29 bytes"):
-        read_sounding_log(cut)
+    cut.write_bytes(data[:-5])
+    short = read_sounding_log(cut)
+    assert short.cut_bytes == SOUNDING_DTYPE.itemsize - 5 == 29
+    assert np.array_equal(short.records, rec[:-1])
+    # power lost before the first whole record: no records, the bytes counted all the same
+    first = tmp_path / "first.snd"
+    first.write_bytes(data[: len(data) - rec.nbytes + 20])
+    assert read_sounding_log(first).records.size == 0
+    assert read_sounding_log(first).cut_bytes == 20
     head = tmp_path / "head.snd"
-    head.write_bytes(p.read_bytes()[:20])
-    with pytest.raises(MergeError, match=r"head\.snd: truncated in the header"):
+    head.write_bytes(data[:20])
+    with pytest.raises(MergeError, match=r"head\.snd: .*header cut short"):
         read_sounding_log(head)
+    tiny = tmp_path / "tiny.snd"
+    tiny.write_bytes(data[:10])
+    with pytest.raises(MergeError, match=r"tiny\.snd: .*10 bytes, no header"):
+        read_sounding_log(tiny)
     bad = tmp_path / "magic.snd"
-    bad.write_bytes(b"OCNSND2\n" + p.read_bytes()[8:])
-    with pytest.raises(MergeError, match=r"magic\.snd: not a sounding log"):
+    bad.write_bytes(b"OCNSND1\n" + data[8:])  # the format the merge once read
+    with pytest.raises(MergeError, match=r"magic\.snd: not a sounding log .*magic b'OCNSND1"):
         read_sounding_log(bad)
+    v2 = tmp_path / "v2.snd"
+    v2.write_bytes(data[:8] + b"\x02\x00" + data[10:])
+    with pytest.raises(MergeError, match=r"v2\.snd: .*version 2"):
+        read_sounding_log(v2)
+    with pytest.raises(MergeError, match=r"none\.snd: cannot read"):
+        read_sounding_log(tmp_path / "none.snd")
+    # a writer whose records are laid out otherwise, though of the same size
+    other = tmp_path / "fields.snd"
+    with other.open("wb") as fh:
+        swapped = [["beam", "<u2"], ["t_ms", "<u4"]]
+        SoundingLog(fh, sysid=1, origin=ORIGIN, spec=SonarSpec(), extra={"fields": swapped})
+    with pytest.raises(MergeError, match=r"fields\.snd: records with fields \[\['beam'"):
+        read_sounding_log(other)
+
+
+def test_a_log_cut_in_its_last_record_merges_and_reports_the_cut_bytes(tmp_path: Path) -> None:
+    tlog = write_tlog(tmp_path / "run.tlog", (1,), seconds=20.0)
+    t = np.arange(2.0, 18.0, 0.1)
+    whole = write_log(tmp_path / "whole.snd", soundings(t))
+    cut = tmp_path / "cut.snd"
+    cut.write_bytes(whole.read_bytes()[:-11])
+    fig = merge([cut], tlog, tmp_path / "out")
+    (log,) = fig["logs"]
+    assert log["cut_bytes"] == SOUNDING_DTYPE.itemsize - 11
+    assert log["soundings"] == log["placed"] == t.size * 9 - 1
+    assert fig["grid"]["soundings"] == t.size * 9 - 1
+    written = json.loads((tmp_path / "out" / "merge.json").read_text())
+    assert written["logs"][0]["cut_bytes"] == 23
+    assert merge([whole], tlog, tmp_path / "o2")["logs"][0]["cut_bytes"] == 0
 
 
 def test_smoothed_track_from_the_tlog_beats_the_filtered_one(tmp_path: Path) -> None:
@@ -224,3 +276,40 @@ def test_merge_errors_name_the_file(tmp_path: Path) -> None:
     empty.write_bytes(b"")
     with pytest.raises(MergeError, match=r"empty\.tlog: no fused state"):
         merge([a], empty, tmp_path / "out")
+
+
+def test_a_boats_log_of_real_sonar_pings_merges_to_the_seabed(tmp_path: Path) -> None:
+    """End to end through the one format: the boat's sonar pings the bundled Limfjord seabed from
+    its true pose along the tlog's line, the boat logs the pings with its own pose (2 m E, 1 m S
+    off) through its own writer, and the merge puts them back on the fused track."""
+    seabed = limfjord_seabed(GeoOrigin(ORIGIN["lat_deg"], ORIGIN["lon_deg"]))
+    # no fliers: the merge's grid is a weighted mean with no flier test (the default 0.5 % moves
+    # a well-hit cell by up to 0.12 m, a cell of a few hits by metres)
+    spec = SonarSpec(flier_p=0.0)
+    sonar, rng = Sonar(spec), np.random.default_rng(1)
+    tlog = write_tlog(tmp_path / "run.tlog", (1,), seconds=60.0)
+    snd = tmp_path / "boat1.snd"
+    with snd.open("wb") as fh, SoundingLog(fh, sysid=1, origin=ORIGIN, spec=spec) as log:
+        for t in sonar.ping_times(2.0, 58.0):
+            x, y, _, _, h = truth(np.array([t]))
+            ping = sonar.ping(t, float(x[0]), float(y[0]), h, 0.0, seabed, rng)
+            t_ms = T0_MS + round(t * 1e3)
+            log.append(ping_records(t_ms, ping, x[0] + 2.0, y[0] - 1.0, h, spec.draft_m))
+    fig = merge([snd], tlog, tmp_path / "out")
+    (b1,) = fig["logs"]
+    assert b1["soundings"] == b1["placed"] == 560 * 64 and b1["cut_bytes"] == 0
+    assert b1["mean_shift_xy_m"][0] == pytest.approx(-2.0, abs=0.1)
+    assert b1["mean_shift_xy_m"][1] == pytest.approx(1.0, abs=0.1)
+    with rasterio.open(tmp_path / "out" / "bathymetry.tif") as src:
+        depth, hits = src.read(1), src.read(3)
+        rows, cols = np.nonzero(hits >= 20)
+        xs, ys = rasterio.transform.xy(src.transform, rows, cols)
+    err_m = depth[rows, cols] - seabed.depth_m(np.asarray(xs), np.asarray(ys))
+    # Measured (seeds 1-3): 140 cells, max 0.021-0.027 m, rms 0.006 m, mean ~0. The rest is the
+    # grid's mean: the soundings' centroid sits ~0.9 m off a cell's centre on a ~1 % slope (with
+    # the true positions the error is the same). A draft counted twice would be 0.3 m, a mirrored
+    # swath or a misread record metres.
+    assert rows.size >= 130
+    assert np.max(np.abs(err_m)) < 0.04, np.max(np.abs(err_m))
+    assert np.sqrt(np.mean(err_m**2)) < 0.01
+    assert abs(np.mean(err_m)) < 0.005
