@@ -249,13 +249,16 @@ def _code_cells(cells: tuple[CellSummary, ...], step_m: float, spread_m: float) 
                 f"{where}.hits", c.hits, f">= 1 (more than {HITS_MAX} reads as {HITS_MAX})"
             )
         h = min(int(c.hits), HITS_MAX)
+        # A cell's depth is its plane fit's at the centre, which on a convex or concave bottom
+        # can lie outside its soundings' [min, max]: the offsets are then 0 (the decoded min or
+        # max is the depth), still bounding the soundings' range outwards, never inwards.
         for name, val, ok in (
-            ("min_m", c.min_m, math.isfinite(c.min_m) and c.min_m <= c.depth_m + step_m),
-            ("max_m", c.max_m, math.isfinite(c.max_m) and c.max_m >= c.depth_m - step_m),
+            ("min_m", c.min_m, math.isfinite(c.min_m) and c.min_m <= c.max_m),
+            ("max_m", c.max_m, math.isfinite(c.max_m)),
         ):
             if not ok:
                 raise DialectRangeError(
-                    f"{where}.{name}", val, f"a depth on the right side of depth_m={c.depth_m}"
+                    f"{where}.{name}", val, f"a finite depth with min_m <= max_m={c.max_m}"
                 )
         depth_q = d * step_m
         below = max(0, math.ceil((depth_q - c.min_m) / spread_m - 1e-9))

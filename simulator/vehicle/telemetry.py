@@ -563,6 +563,14 @@ class DepthFrames:
             measured = (report.time_boot_ms - report.nadir_age_ms) % UINT32_RANGE
             self._nadirs.append((measured, report.nadir_m))
         for cell in report.cells:
+            try:  # one cell the frame cannot carry must never block the queue behind it
+                dc.pack(
+                    DepthReport(report.time_boot_ms, report.cell_m, math.nan, 0, (cell,)),
+                    self.config.depth_step_m,
+                )
+            except ValueError:
+                self.stats["depth_cells_refused"] = self.stats.get("depth_cells_refused", 0) + 1
+                continue
             if len(self._cells) >= self.config.depth_queue_cells:
                 self._cells.popleft()
                 self.stats["depth_cells_dropped"] += 1

@@ -116,7 +116,8 @@ def test_pack_fits_what_it_is_given_and_says_how_many() -> None:
         (CellSummary(0, 0, 10.0, 0.0, 3, 9.9, 10.1), "cells[0].sigma_m"),
         (CellSummary(0, 0, 10.0, 100.0, 3, 9.9, 10.1), "cells[0].sigma_m"),
         (CellSummary(0, 0, 10.0, 0.01, 0, 9.9, 10.1), "cells[0].hits"),
-        (CellSummary(0, 0, 10.0, 0.01, 3, 10.5, 10.6), "cells[0].min_m"),
+        (CellSummary(0, 0, 10.0, 0.01, 3, 10.7, 10.6), "cells[0].min_m"),  # min above max
+        (CellSummary(0, 0, 10.0, 0.01, 3, float("nan"), 10.6), "cells[0].min_m"),
         (CellSummary(0, 0, 10.0, math.nan, 3, 9.9, 10.1), "cells[0].sigma_m"),
     ],
 )
@@ -189,3 +190,12 @@ def test_the_issue_survey_costs_about_two_bytes_a_cell_and_at_most_8_bytes_a_sec
     assert b.bytes_per_cell <= 2.0
     assert b.bytes_per_boat_s <= 8.0
     assert depth_budget(frame_every_s=10.0).bytes_per_boat_s <= 8.5
+
+
+def test_a_centre_depth_outside_its_soundings_range_codes_the_range_outwards() -> None:
+    """A plane fit's centre depth can lie outside the soundings' [min, max] (a convex bottom):
+    the frame carries it, and the decoded min/max still bound the soundings, outwards."""
+    cell = CellSummary(3, 4, 10.0, 0.01, 30, 10.05, 10.2)
+    (back,) = dc.unpack(0, dc.pack(DepthReport(0, 5.0, float("nan"), 0, (cell,))).data).cells
+    assert abs(back.depth_m - 10.0) <= 0.005
+    assert back.min_m <= 10.05 and back.max_m >= 10.2 - 1e-9
