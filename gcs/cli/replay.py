@@ -36,6 +36,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --standard-tlog: the position messages with every fused state, not at 2 Hz",
     )
     parser.add_argument(
+        "--grid",
+        metavar="DIR",
+        help="rebuild the survey's live bathymetry from the tlog's depth reports and write "
+        "DIR/bathymetry_live.tif and DIR/bathymetry.nc (over the survey's area with --db)",
+    )
+    parser.add_argument(
+        "--db", metavar="STATE_DB", help="with --grid: the GCS's state DB, for the survey's area"
+    )
+    parser.add_argument(
         "--time-scale",
         type=float,
         default=1.0,
@@ -50,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from gcs.config import ConfigError, load_config
+    from gcs.errors import GcsError
     from gcs.records.replay import replay_states
     from gcs.records.tlog import TlogError, tlog_files
     from gcs.service.shell import core_config
@@ -58,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         cfg = core_config(load_config(args.config)) if args.config else None
         if args.standard_tlog:
             return _standard_tlog(args, cfg)
+        if args.grid:
+            return _grid(args, cfg)
         files = tlog_files(args.tlog)
         per: dict[int, dict] = {}
         n = 0
@@ -66,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             per[payload["sysid"]] = payload
             if args.states:
                 print(json.dumps(payload, separators=(",", ":")))
-    except (ConfigError, TlogError, OSError) as exc:
+    except (ConfigError, TlogError, OSError, GcsError) as exc:
         print(f"oceano replay: {exc}", file=sys.stderr)
         return 2
     if not args.states:
@@ -101,4 +113,44 @@ def _standard_tlog(args: argparse.Namespace, cfg) -> int:
     )
     for vid, per in sorted(summary.messages.items()):
         print(f"  vessel {vid}: " + ", ".join(f"{n} {name}" for name, n in per.items()))
+    return 0
+
+
+def _grid(args: argparse.Namespace, cfg) -> int:
+    import json
+    import sqlite3
+    from pathlib import Path
+
+    from gcs.errors import SurveyError
+    from gcs.survey import from_record
+    from gcs.survey.exports import write_geotiff, write_netcdf
+    from gcs.survey.rebuild import rebuild_grid
+
+    area, order, origin = None, "1a", (cfg.origin if cfg is not None else None)
+    if args.db:
+        try:
+            con = sqlite3.connect(f"file:{args.db}?mode=ro", uri=True)
+            try:
+                rows = con.execute("SELECT doc FROM survey ORDER BY id").fetchall()
+            finally:
+                con.close()
+        except sqlite3.Error as exc:
+            raise SurveyError(f"state DB {args.db}: {exc}") from None
+        if rows:
+            book = from_record(json.loads(rows[0][0]))
+            area, order = book.area, book.order
+    if origin is None:
+        from planner import bundled_mission_path, load_mission
+
+        origin = load_mission(bundled_mission_path()).origin
+    grid = rebuild_grid(args.tlog, cfg, area, order)
+    out = Path(args.grid)
+    out.mkdir(parents=True, exist_ok=True)
+    wrote = [write_geotiff(grid, origin, out / "bathymetry_live.tif")]
+    wrote.append(write_netcdf(grid, origin, out / "bathymetry.nc"))
+    print(
+        f"live grid from {args.tlog}: {grid.with_data} cells with data, "
+        f"{100 * grid.compliant_share():.1f} % of the area S-44 {grid.order.name} compliant; "
+        f"wrote {', '.join(map(str, wrote))}"
+    )
     return 0

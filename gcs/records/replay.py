@@ -15,7 +15,7 @@ from pathlib import Path
 from dialect.messages import GCS_SYSTEM_ID
 from dialect.stream import MAGIC_V2
 
-from ..core import CoreConfig, GcsCore, Publish
+from ..core import Action, CoreConfig, GcsCore, Publish, Soundings
 from .tlog import read_tlogs
 
 
@@ -28,14 +28,27 @@ def source_system(frame: bytes) -> int:
 _DEFAULT_CONFIG = CoreConfig()
 
 
-def replay_states(path: str | Path, config: CoreConfig = _DEFAULT_CONFIG) -> Iterator[dict]:
-    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in
-    order."""
+def replay_actions(path: str | Path, config: CoreConfig = _DEFAULT_CONFIG) -> Iterator[Action]:
+    """Yield the core's actions from a tlog's frames (or a rotated log's files), in order."""
     core = GcsCore(config)
     core.add_link("replay", datagram=True)
     for t_s, frame in read_tlogs(path):
         if source_system(frame) == GCS_SYSTEM_ID:
             continue  # what the GCS sent (the tlog holds both directions): not input to replay
-        for action in core.receive("replay", "tlog", frame, t_s):
-            if isinstance(action, Publish) and action.what == "state":
-                yield action.payload
+        yield from core.receive("replay", "tlog", frame, t_s)
+
+
+def replay_states(path: str | Path, config: CoreConfig = _DEFAULT_CONFIG) -> Iterator[dict]:
+    """Yield the state payloads the fusion produces from a tlog (or a rotated log's files), in
+    order."""
+    for action in replay_actions(path, config):
+        if isinstance(action, Publish) and action.what == "state":
+            yield action.payload
+
+
+def replay_soundings(path: str | Path, config: CoreConfig = _DEFAULT_CONFIG) -> Iterator[Soundings]:
+    """Yield the boats' depth reports (:class:`~gcs.core.Soundings`) a tlog holds, in order: what
+    the live grid was built of (:func:`gcs.survey.rebuild.rebuild_grid`)."""
+    for action in replay_actions(path, config):
+        if isinstance(action, Soundings):
+            yield action
