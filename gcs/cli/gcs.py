@@ -10,6 +10,8 @@ HELP = "run the GCS: fuse the fleet's telemetry, uplink sub-waypoints, publish o
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from gcs.link.urls import FORM_HELP
+
     parser.add_argument(
         "--config", metavar="FILE", help="gcs.toml (see gcs/config.py); flags override it"
     )
@@ -17,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--link",
         action="append",
         metavar="URL",
-        help="MAVLink endpoint (udpin:HOST:PORT, udpout:HOST:PORT, serial:DEV:BAUD); repeatable. "
+        help=f"MAVLink endpoint: {FORM_HELP}; repeatable. "
         "URL?network=N puts its boats on network N: vessel id N*1000 + system id",
     )
     parser.add_argument(

@@ -1,8 +1,20 @@
-"""``oceano link``: relay UDP between boats and GCS as a 9.6 kbps half-duplex radio would.
+"""``oceano link``: relay between boats and GCS as a radio would (a 9.6 kbps half-duplex pipe by
+default; a SiK or XBee radio with ``--radio``).
 
-Frames occupy one shared channel for ``bytes · 10 / baud`` seconds; overlapping frames from
-different stations collide and are lost (default), or with ``--csma`` wait for a free
-channel. Random and bursty (Gilbert–Elliott) loss, bit errors and latency are optional; a
+Each side is a UDP endpoint or a pty serial device (``serial-pty``: the GCS or the boats open the
+``/dev/pts/N`` it prints with ``serial:/dev/pts/N:57600``, as a USB radio; ``serial-pty:PATH``
+also links it at ``PATH``); the device names are printed one a line (``gcs-side DEVICE``,
+``boats-side DEVICE``) on stdout, or as one JSON object with ``--json``. ``--radio`` picks the
+radio (see :mod:`simulator.radio`): ``transparent`` (the default, the channel below), ``sik`` (a
+SiK pair: ``--air-rate`` kbit/s apart from the serial baud, ``--ecc``, MAVLink framing, TDM,
+``--duty-cycle``, ``--lbt-rssi``, its 1 850-byte buffer, RADIO_STATUS to each host after its
+HEARTBEATs), ``sik-multipoint`` (RFD's, a master at the GCS handing out ``--nodes`` node ids and
+slots) or ``xbee`` (an XBee 900HP: the GCS's side speaks API frames, ``--xbee-api 2`` escaped;
+the GCS opens it as ``xbee:DEVICE:BAUD``).
+
+Transparent: frames occupy one shared channel for ``bytes · 10 / baud`` seconds; overlapping
+frames from different stations collide and are lost (default), or with ``--csma`` wait for a
+free channel. Random and bursty (Gilbert–Elliott) loss, bit errors and latency are optional; a
 seed makes the random part reproducible. ``--speed X`` emulates the airtime X times faster (the
 baud times X, the latency over X) for boats and a GCS that run X times faster than the wall
 clock. Statistics are printed at exit (in simulated seconds), and written as JSON with
@@ -14,7 +26,10 @@ from __future__ import annotations
 import argparse
 
 COMMAND = "link"
-HELP = "relay MAVLink UDP between boats and GCS through an emulated 9.6 kbps half-duplex radio"
+HELP = (
+    "relay MAVLink between boats and GCS (UDP or pty serial devices) through an emulated radio "
+    "(a 9.6 kbps half-duplex pipe, SiK or XBee)"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,13 +37,78 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--boats-side",
         required=True,
         metavar="URL",
-        help="endpoint the boats talk to, e.g. udpin:0.0.0.0:14560",
+        help="endpoint the boats talk to, e.g. udpin:0.0.0.0:14560, or serial-pty[:PATH] "
+        "(a pty the boats open as serial:/dev/pts/N:BAUD)",
     )
     parser.add_argument(
         "--gcs-side",
         required=True,
         metavar="URL",
-        help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550",
+        help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550, or serial-pty[:PATH]",
+    )
+    from simulator.radio import PROFILES
+
+    parser.add_argument(
+        "--radio",
+        choices=PROFILES,
+        default="transparent",
+        help="the radio's behaviour (default transparent: the channel as it always was)",
+    )
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="print the sides' addresses as one JSON line on stdout once open",
+    )
+    sik = parser.add_argument_group("sik, sik-multipoint")
+    sik.add_argument(
+        "--air-rate",
+        type=int,
+        default=64,
+        metavar="KBPS",
+        help="air data rate, one of 2 4 8 16 19 24 32 48 64 96 128 192 250 (default 64)",
+    )
+    sik.add_argument(
+        "--serial-baud", type=int, default=57600, help="serial speed (bit/s, default 57600)"
+    )
+    sik.add_argument("--ecc", action="store_true", help="Golay ECC: 118-byte packets")
+    sik.add_argument(
+        "--no-mavlink-framing",
+        action="store_true",
+        help="raw packets (no whole frames, no RADIO_STATUS)",
+    )
+    sik.add_argument(
+        "--max-window", type=int, default=131, metavar="MS", help="MAX_WINDOW (default 131)"
+    )
+    sik.add_argument(
+        "--duty-cycle", type=int, default=100, metavar="PCT", help="DUTY_CYCLE (default 100)"
+    )
+    sik.add_argument(
+        "--lbt-rssi", type=int, default=0, help="listen-before-talk threshold (default 0: off)"
+    )
+    sik.add_argument(
+        "--nodes",
+        type=int,
+        default=4,
+        metavar="N",
+        help="sik-multipoint: radios in the network, the master included (default 4)",
+    )
+    xb = parser.add_argument_group("xbee")
+    xb.add_argument(
+        "--xbee-rf-rate",
+        type=float,
+        default=10_000.0,
+        metavar="BPS",
+        help="RF data rate (default 10000, the 900HP's long range)",
+    )
+    xb.add_argument(
+        "--xbee-api",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="the GCS radio's API mode: 1, or 2 (escaped; the GCS then opens xbee2:DEV:BAUD)",
+    )
+    xb.add_argument(
+        "--xbee-retries", type=int, default=10, metavar="N", help="MAC retries (default 10)"
     )
     from dialect.units import BAUD
 
@@ -98,6 +178,10 @@ def _burst(text: str | None):
     return GilbertElliott(**dict(zip(names, parts)))
 
 
+def _shown(addr) -> str:
+    return addr if isinstance(addr, str) else f"{addr[0]}:{addr[1]}"
+
+
 def run(args: argparse.Namespace) -> int:
     import asyncio
     import json
@@ -108,7 +192,9 @@ def run(args: argparse.Namespace) -> int:
 
     from gcs.sitl.relay import serve
     from simulator.errors import SimulatorError
-    from simulator.radio import RadioParams
+    from simulator.radio import RadioParams, make_radio
+    from simulator.radio.sik import SikParams
+    from simulator.radio.xbee import XBeeParams
     from simulator.radio_relay import stats_report
 
     try:
@@ -122,6 +208,24 @@ def run(args: argparse.Namespace) -> int:
             latency_s=args.latency / args.speed,
             csma=args.csma,
         )
+        sik = SikParams(
+            air_rate_kbps=args.air_rate,
+            serial_baud=args.serial_baud,
+            ecc=args.ecc,
+            mavlink_framing=not args.no_mavlink_framing,
+            max_window_ms=args.max_window,
+            lbt_rssi=args.lbt_rssi,
+            duty_cycle_pct=args.duty_cycle,
+            node_count=args.nodes,
+            time_scale=args.speed,
+        )
+        xbee = XBeeParams(
+            rf_rate_bps=args.xbee_rf_rate,
+            escaped=args.xbee_api == 2,
+            retries=args.xbee_retries,
+            time_scale=args.speed,
+        )
+        radio = make_radio(args.radio, params, args.seed, sik=sik, xbee=xbee)
     except (SimulatorError, ValueError) as exc:
         print(f"oceano link: {exc}", file=sys.stderr)
         return 2
@@ -138,17 +242,35 @@ def run(args: argparse.Namespace) -> int:
             loop.call_later(args.duration, stop.set)
 
         def ready(addrs):
+            shown = {side: _shown(a) for side, a in addrs.items()}
             print(
-                f"oceano link: boats side {addrs['boats'][0]}:{addrs['boats'][1]}, "
-                f"gcs side {addrs['gcs'][0]}:{addrs['gcs'][1]}, {params.bytes_per_s:.0f} bytes/s, "
-                f"{'csma' if params.csma else 'collide'}",
+                f"oceano link: boats side {shown['boats']}, gcs side {shown['gcs']}, "
+                f"{radio.capacity_bytes_per_s:.0f} bytes/s, "
+                + (
+                    ("csma" if params.csma else "collide")
+                    if args.radio == "transparent"
+                    else args.radio
+                ),
                 file=sys.stderr,
                 flush=True,
             )
+            if args.json:
+                doc = {f"{side}_side": a for side, a in shown.items()}
+                print(json.dumps({**doc, "radio": args.radio}), flush=True)
+            else:
+                for side in ("gcs", "boats"):
+                    if isinstance(addrs[side], str):
+                        print(f"{side}-side {addrs[side]}", flush=True)
 
         t0 = time.monotonic()
         core = await serve(
-            args.boats_side, args.gcs_side, params, seed=args.seed, stop=stop, on_ready=ready
+            args.boats_side,
+            args.gcs_side,
+            params,
+            seed=args.seed,
+            stop=stop,
+            on_ready=ready,
+            radio=radio,
         )
         return core, time.monotonic() - t0
 

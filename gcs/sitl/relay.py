@@ -1,10 +1,17 @@
-"""``oceano link``'s shell: real UDP on both sides, the radio model in between.
+"""``oceano link``'s shell: real UDP sockets or pty serial devices on both sides, the radio model
+in between.
 
 :class:`simulator.radio_relay.RelayCore` decides what the radio delivers and when; :func:`serve`
 binds or connects the two endpoints, hands the core every datagram with the wall-clock time it
 arrived, sends what the core releases and stops on an event. Endpoints are link URLs as pymavlink
 writes them (parsed by :func:`gcs.link.urls.parse_url`): ``udpin:HOST:PORT`` listens (peers are
 learnt from what arrives), ``udpout:HOST:PORT`` sends to a fixed peer from an ephemeral port.
+``serial-pty`` makes a pseudo-terminal pair (:func:`gcs.link.pty.open_pty`): the relay holds the
+master, and the GCS or the boats open the slave (``/dev/pts/N``) with pyserial as they would a USB
+radio; ``serial-pty:PATH`` also puts a symlink at ``PATH`` to it (a stable name, as udev's
+``/dev/serial/by-id``). A pty side's reads are bursts as datagrams are; what the relay writes
+while nobody holds the slave open waits in the pty (a few kB) and beyond that is dropped and
+counted (``pty_dropped``), as a radio's serial output is.
 """
 
 from __future__ import annotations
@@ -13,27 +20,69 @@ import asyncio
 import time
 from collections.abc import Callable
 
+from gcs.link.pty import PtyPair, open_pty
 from gcs.link.urls import LinkUrl, LinkUrlError, parse_url
 from simulator.errors import RelayError
-from simulator.radio import BOATS, GCS, RadioChannel, RadioParams
+from simulator.radio import BOATS, GCS, RadioChannel, RadioModel, RadioParams
 from simulator.radio_relay import Address, RelayCore
+
+PTY = "serial-pty"
 
 
 class Endpoint(LinkUrl):
-    """One side of the relay: a ``udpin`` or ``udpout`` link URL."""
+    """One side of the relay: a ``udpin`` or ``udpout`` link URL, or ``serial-pty[:PATH]``."""
 
     @classmethod
     def parse(cls, url: str) -> Endpoint:
-        """Parse a relay side; raises :class:`~simulator.errors.RelayError` (UDP only)."""
+        """Parse a relay side; raises :class:`~simulator.errors.RelayError`."""
+        text = url.strip()
+        if text == PTY or text.startswith(PTY + ":"):
+            return cls(PTY, device=text[len(PTY) + 1 :])
         try:
             link = parse_url(url)
         except LinkUrlError as exc:
             raise RelayError(
-                f"{exc} (a relay side is udpin:HOST:PORT or udpout:HOST:PORT)"
+                f"{exc} (a relay side is udpin:HOST:PORT, udpout:HOST:PORT or serial-pty[:PATH])"
             ) from None
         if link.scheme not in ("udpin", "udpout"):
-            raise RelayError(f"endpoint {url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+            raise RelayError(
+                f"endpoint {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT or serial-pty[:PATH]"
+            )
         return cls(link.scheme, link.host, link.port)
+
+
+class _PtySide:
+    """A pty side: reads of the master are the side's bursts, writes go to its master."""
+
+    def __init__(
+        self,
+        loop: asyncio.AbstractEventLoop,
+        pty: PtyPair,
+        side: str,
+        on_datagram: Callable[[str, Address, bytes], None],
+    ) -> None:
+        self.loop = loop
+        self.pty = pty
+        self.side = side
+        self.on_datagram = on_datagram
+        self.dropped = 0
+        loop.add_reader(pty.master, self._readable)
+
+    @property
+    def address(self) -> str:
+        return self.pty.name
+
+    def _readable(self) -> None:
+        data = self.pty.read()
+        if data:
+            self.on_datagram(self.side, self.pty.name, data)
+
+    def sendto(self, data: bytes, addr: Address) -> None:
+        self.dropped += len(data) - self.pty.write(data)
+
+    def close(self) -> None:
+        self.loop.remove_reader(self.pty.master)
+        self.pty.close()
 
 
 class _Side(asyncio.DatagramProtocol):
@@ -53,17 +102,22 @@ class _Side(asyncio.DatagramProtocol):
         pass
 
 
-async def _open(
-    loop: asyncio.AbstractEventLoop, ep: Endpoint, side: str, cb
-) -> tuple[asyncio.DatagramTransport, _Side]:
+async def _open(loop: asyncio.AbstractEventLoop, ep: Endpoint, side: str, cb):
+    if ep.scheme == PTY:
+        try:
+            return _PtySide(loop, open_pty(ep.device or None), side, cb)
+        except OSError as exc:
+            raise RelayError(f"{side} side {PTY}: {exc}") from exc
     try:
         if ep.scheme == "udpin":
-            return await loop.create_datagram_endpoint(
+            transport, _ = await loop.create_datagram_endpoint(
                 lambda: _Side(side, cb), local_addr=(ep.host, ep.port)
             )
-        return await loop.create_datagram_endpoint(
+            return transport
+        transport, _ = await loop.create_datagram_endpoint(
             lambda: _Side(side, cb), local_addr=("0.0.0.0", 0)
         )
+        return transport
     except OSError as exc:
         raise RelayError(f"{side} side {ep.scheme}:{ep.host}:{ep.port}: {exc}") from exc
 
@@ -77,6 +131,7 @@ async def serve(
     stop: asyncio.Event | None = None,
     on_ready: Callable[[dict[str, Address]], None] | None = None,
     wall: Callable[[], float] = time.monotonic,
+    radio: RadioModel | None = None,
 ) -> RelayCore:
     """Run the relay until ``stop`` is set; return the core (its channel holds the stats).
 
@@ -85,18 +140,22 @@ async def serve(
     boats_side, gcs_side : str
         Endpoint URLs.
     params : RadioParams
+        The transparent channel's (when ``radio`` is not given).
     seed : int
     stop : asyncio.Event, optional
         Set it to stop; without it the relay runs until cancelled.
     on_ready : callable, optional
         Called with the local addresses ``{"boats": (host, port), "gcs": (host, port)}``
-        once both sockets are open (useful with port 0).
+        once both sides are open (useful with port 0); a pty side's is its device path.
     wall : callable
         Monotonic clock (s) that drives the radio model.
+    radio : RadioModel, optional
+        The radio profile (:func:`simulator.radio.make_radio`); default the transparent
+        channel of ``params`` and ``seed``.
     """
     ep_b, ep_g = Endpoint.parse(boats_side), Endpoint.parse(gcs_side)
     core = RelayCore(
-        RadioChannel(params, seed),
+        RadioChannel(params, seed) if radio is None else radio,
         gcs_peer=(ep_g.host, ep_g.port) if ep_g.scheme == "udpout" else None,
         boats_peer=(ep_b.host, ep_b.port) if ep_b.scheme == "udpout" else None,
     )
@@ -108,9 +167,9 @@ async def serve(
         core.datagram_received(wall() - t0, side, addr, data)
         wake.set()
 
-    tb, _ = await _open(loop, ep_b, BOATS, on_datagram)
+    tb = await _open(loop, ep_b, BOATS, on_datagram)
     try:
-        tg, _ = await _open(loop, ep_g, GCS, on_datagram)
+        tg = await _open(loop, ep_g, GCS, on_datagram)
     except BaseException:
         tb.close()
         raise
@@ -118,9 +177,7 @@ async def serve(
     stop = asyncio.Event() if stop is None else stop
     try:
         if on_ready is not None:
-            on_ready(
-                {BOATS: tb.get_extra_info("sockname")[:2], GCS: tg.get_extra_info("sockname")[:2]}
-            )
+            on_ready({side: _address(t) for side, t in transports.items()})
         stop_task = asyncio.ensure_future(stop.wait())
         while not stop.is_set():
             for side, addr, data in core.poll(wall() - t0):
@@ -137,7 +194,14 @@ async def serve(
     finally:
         tb.close()
         tg.close()
+        core.pty_dropped = sum(t.dropped for t in transports.values() if isinstance(t, _PtySide))
     return core
 
 
-__all__ = ["Endpoint", "serve"]
+def _address(transport) -> Address:
+    if isinstance(transport, _PtySide):
+        return transport.address
+    return tuple(transport.get_extra_info("sockname")[:2])
+
+
+__all__ = ["PTY", "Endpoint", "serve"]

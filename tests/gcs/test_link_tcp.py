@@ -168,16 +168,23 @@ def test_tcp_client_connects_to_a_server_and_reconnects():
     asyncio.run(scenario())
 
 
-def test_tcp_client_without_a_server_is_a_transport_error():
+def test_tcp_client_without_a_server_waits_and_a_server_that_cannot_bind_is_an_error():
     from gcs.link import TransportError
 
     async def scenario():
         server = await asyncio.start_server(lambda r, w: None, "127.0.0.1", 0)
         port = server.sockets[0].getsockname()[1]
+        # A port taken: a tcpin link there cannot listen, and says where.
+        with pytest.raises(TransportError, match=f"tcpin:127.0.0.1:{port}"):
+            await open_link(f"tcpin:127.0.0.1:{port}", lambda d, a: None)
         server.close()
         await server.wait_closed()
-        with pytest.raises(TransportError, match=f"tcp:127.0.0.1:{port}"):
-            await open_link(f"tcp:127.0.0.1:{port}", lambda d, a: None)
+        # No server: a client link opens anyway and retries (tests/gcs/test_link_reconnect.py).
+        link = await open_link(f"tcp:127.0.0.1:{port}", lambda d, a: None)
+        try:
+            assert isinstance(link, TcpLink) and not link.connected and link.attempts == 1
+        finally:
+            link.close()
 
     asyncio.run(scenario())
 

@@ -251,6 +251,9 @@ class Delivery:
         The frame, with bits flipped when ``corrupted``.
     corrupted : bool
     tx_id : int
+    to : hashable or None
+        The one station of the receiving side meant to get it (a radio's status to its own host,
+        an XBee unicast), or None for every station of that side (the channel is broadcast).
     """
 
     t_s: float
@@ -259,6 +262,7 @@ class Delivery:
     data: bytes
     corrupted: bool
     tx_id: int
+    to: Hashable | None = None
 
 
 @dataclass
@@ -298,6 +302,26 @@ class RadioChannel:
         self._ready: list[Delivery] = []
         self._busy_buffer: list[tuple[float, float]] = []
         self._horizon_s = -math.inf  # frames ending by here are settled
+        #: Keep the ids of frames settled as lost for :meth:`take_losses` (a radio that retries,
+        #: the XBee profile); off by default, so that nobody's list grows unread.
+        self.track_losses = False
+        self._losses: list[int] = []
+
+    @property
+    def capacity_bytes_per_s(self) -> float:
+        """Bytes a second the channel carries at most (the radio profiles' common face)."""
+        return self.params.bytes_per_s
+
+    @property
+    def earliest_transmit_s(self) -> float:
+        """The earliest time :meth:`transmit` accepts now."""
+        return max(self._last_t_s, self._horizon_s)
+
+    def take_losses(self) -> list[int]:
+        """Ids of the frames settled as lost (collided, outage, burst, random loss) since the
+        last call; empty unless :attr:`track_losses` is set."""
+        out, self._losses = self._losses, []
+        return out
 
     def transmit(
         self, t_s: float, side: str, data: bytes, station: Hashable | None = None
@@ -374,6 +398,10 @@ class RadioChannel:
                 self.stats.busy_s += end - lo
             self._busy_until_s = max(self._busy_until_s, end)
 
+    def _lose(self, tx: _Tx) -> None:
+        if self.track_losses:
+            self._losses.append(tx.tx_id)
+
     def _settle(self, until_t_s: float) -> None:
         """Decide the fate of every frame whose airtime ended by ``until_t_s``."""
         p = self.params
@@ -388,10 +416,12 @@ class RadioChannel:
             if tx.collided:
                 self.stats.collisions += 1
                 self.stats.per_side[tx.side]["collided"] += 1
+                self._lose(tx)
                 continue
             rng = self._rng
             if p.outages and any(a < tx.end_s and tx.start_s < b for a, b in p.outages):
                 self.stats.dropped_burst += 1
+                self._lose(tx)
                 continue
             if p.burst is not None:
                 ge = p.burst
@@ -407,9 +437,11 @@ class RadioChannel:
                     )
                 if rng.random() < (ge.loss_bad if self._ge_bad else ge.loss_good):
                     self.stats.dropped_burst += 1
+                    self._lose(tx)
                     continue
             if p.loss_p > 0 and rng.random() < p.loss_p:
                 self.stats.dropped_random += 1
+                self._lose(tx)
                 continue
             data = tx.data
             corrupted = False
