@@ -174,6 +174,9 @@ async def serve(
         tb.close()
         raise
     transports = {BOATS: tb, GCS: tg}
+    for side, t in transports.items():
+        if isinstance(t, _PtySide):  # the one host of a serial side: known before it speaks
+            (core.boat_peers if side == BOATS else core.gcs_peers).append(t.address)
     stop = asyncio.Event() if stop is None else stop
     try:
         if on_ready is not None:

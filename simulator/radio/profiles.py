@@ -23,15 +23,12 @@ if TYPE_CHECKING:
 PROFILES = ("transparent", "sik", "sik-multipoint", "xbee")
 
 
-class _Stats(Protocol):
-    def as_dict(self, elapsed_s: float | None = None) -> dict: ...
-
-
 class RadioModel(Protocol):
     """What the relay core needs of a radio: bytes a host wrote in, what the radios deliver out."""
 
     @property
-    def stats(self) -> Any: ...
+    def stats(self) -> Any:
+        """Counters with ``as_dict(elapsed_s=None) -> dict`` (the relay's report)."""
 
     @property
     def capacity_bytes_per_s(self) -> float: ...

@@ -402,7 +402,6 @@ class XBeeNetwork:
         self._decoders: dict[Hashable, ApiDecoder] = {}
         self._addr: dict[Hashable, int] = {}  # boat station -> its radio's 64-bit address
         self._station: dict[int, Hashable] = {}
-        self._gcs_stations: list[Hashable] = []
         self._inflight: dict[int, _Rf] = {}
         self._broadcast_left: dict[int, int] = {}  # copies not settled yet
         self._broadcast_got: dict[int, set[Hashable]] = {}
@@ -444,8 +443,6 @@ class XBeeNetwork:
         self._settle(t_s)
         started = 0
         if side == GCS:
-            if station not in self._gcs_stations:
-                self._gcs_stations.append(station)
             dec = self._decoders.setdefault(station, ApiDecoder(self.params.escaped))
             for frame in dec.feed(data):
                 if isinstance(frame, TransmitRequest):
@@ -544,10 +541,9 @@ class XBeeNetwork:
     def _arrived(self, t_s: float, rf: _Rf) -> None:
         x = self.xstats
         if rf.dest == GCS:
-            src = self._addr[rf.src]
-            for gcs in self._gcs_stations or [GCS]:
-                frame = ReceivePacket(src, rf.data, RX_ACKED)
-                self._out(t_s, GCS, encode(frame, self.params.escaped), gcs)
+            # The GCS's one radio hands it to every host on its serial side (a standby too).
+            frame = ReceivePacket(self._addr[rf.src], rf.data, RX_ACKED)
+            self._out(t_s, GCS, encode(frame, self.params.escaped), None)
             x.rx_packets += 1
             x.payload_delivered += len(rf.data)
             return

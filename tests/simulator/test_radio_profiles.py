@@ -29,6 +29,7 @@ from simulator.radio.xbee import (
     BROADCAST,
     GCS_ADDR,
     ApiDecoder,
+    ApiFrame,
     BadApiFrame,
     ReceivePacket,
     TransmitRequest,
@@ -248,7 +249,7 @@ def test_relay_core_sends_a_station_s_own_delivery_to_that_station_alone():
 
 
 def test_xbee_frames_round_trip_with_their_checksum():
-    frames = [
+    frames: list[ApiFrame] = [
         TransmitRequest(1, 0x0013A20040A01234, b"\xfd\x09hello~}\x11\x13"),
         TransmitStatus(1, 2, 0x00),
         ReceivePacket(0x0013A20040B00001, bytes(range(256))),
