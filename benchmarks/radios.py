@@ -57,7 +57,7 @@ def _writes(n_boats: int, seconds: float, stock: bool) -> list[Write]:
     out: list[Write] = []
     for k in range(n_boats):
         enc = Encoder(k + 1, 1)
-        slot = 0.9 * k / n_boats  # the GCS's slot is the cycle's last tenth
+        slot = 0.8 * k / n_boats  # the GCS's slot is in the period's last fifth
         for sec in range(int(seconds)):
             if stock:
                 for i in range(BATCH):
@@ -95,7 +95,7 @@ def run(
     parser, api = FrameParser(), ApiDecoder()
     ages: list[float] = []
     delivered = 0
-    gcs_offset = 0.19 if stock else 0.95  # the GCS's slot, after the boats'
+    gcs_offset = 0.17 if stock else 0.85  # the GCS's slot, after the boats'
     next_gcs = gcs_offset
 
     def collect(deliveries: list[Delivery]) -> None:

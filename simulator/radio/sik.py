@@ -94,7 +94,9 @@ class SikParams:
     air_rate_kbps : int
         ``AIR_SPEED``, one of :data:`AIR_RATES_KBPS` (default 64, the firmware's).
     serial_baud : int
-        ``SERIAL_SPEED`` of the host's side (bit/s); apart from the air rate.
+        ``SERIAL_SPEED`` of the host's side (bit/s), apart from the air rate: what a radio hands
+        its host takes ``10 / serial_baud`` s a byte on the line (a host's writes are taken as
+        they arrive: a pty has no baud, and the buffer's overflow is what matters of them).
     ecc : bool
         Golay error correction: 118 bytes a packet at twice the airtime a byte.
     mavlink_framing : bool
@@ -646,8 +648,12 @@ class SikLink:
             st.delivered += 1
             st.bytes_delivered += len(payload)
             to = rx.hosts[0] if self.multipoint and rx is not self.master else None
-            t_s = end_s + self.channel.latency_s
+            t_s = end_s + self.channel.latency_s + self._serial_s(len(payload))
             self._deliver(t_s, other_side(radio.side), radio, payload, to)
+
+    def _serial_s(self, n_bytes: int) -> float:
+        """Time ``n_bytes`` take on the serial line to the host (8N1 at ``serial_baud``)."""
+        return n_bytes * 10 / (self.params.serial_baud * self.params.time_scale)
 
     @staticmethod
     def _average(avg: int | None, value: int) -> int:
@@ -677,7 +683,8 @@ class SikLink:
         radio.last_txbuf = free_pct
         self.stats.radio_status += 1
         to = radio.hosts[0] if self.multipoint and radio is not self.master else None
-        self._deliver(t_s, radio.side, radio, enc.encode(msg), to)
+        frame = enc.encode(msg)
+        self._deliver(t_s + self._serial_s(len(frame)), radio.side, radio, frame, to)
 
     def _assign(self) -> None:
         for radio in self._joining:

@@ -114,6 +114,16 @@ def test_sik_packs_whole_frames_in_packets_of_at_most_250_or_118_bytes():
     assert take_packet(bytes([0xFD, 200]) + bytes(210), 118, True) == 118
 
 
+def test_sik_serial_baud_is_apart_from_the_air_rate():
+    def arrival(baud: int) -> float:
+        link = SikLink(SikParams(air_rate_kbps=64, serial_baud=baud))
+        (d,) = _run(link, [(0.0, BOATS, bytes(200), BOAT)], 1.0)
+        return d.t_s
+
+    # the same packet on the air, then 200 bytes on the host's line at 10 bits a byte
+    assert arrival(9600) - arrival(115200) == pytest.approx(200 * 10 / 9600 - 200 * 10 / 115200)
+
+
 def test_sik_serial_buffer_overflows_at_1850_bytes_and_counts_the_drop():
     link = SikLink(SikParams(air_rate_kbps=16))
     link.transmit(0.0, BOATS, bytes(1000), BOAT)
