@@ -47,6 +47,7 @@ class RelayCore:
         self.gcs_peers: list[Address] = [gcs_peer] if gcs_peer else []
         self.boat_peers: list[Address] = [boats_peer] if boats_peer else []
         self.pty_dropped = 0  # bytes a pty side could not take (the shell counts them)
+        self.pty_replugs = 0  # pty sides unplugged and plugged in again
 
     def datagram_received(self, t_s: float, side: str, addr: Address, data: bytes) -> None:
         """A datagram arrived from ``addr`` on ``side`` at ``t_s``."""
@@ -93,6 +94,7 @@ def stats_report(core: RelayCore, elapsed_s: float, speed: float = 1.0) -> dict:
         d["throughput_bytes_per_s"] = d["throughput_bytes_per_s"] / speed
     d["capacity_bytes_per_s"] = core.channel.capacity_bytes_per_s / speed
     d["pty_dropped"] = core.pty_dropped
+    d["pty_replugs"] = core.pty_replugs
     d["speed"] = speed
     d["clock"] = "simulated"
     d["boat_peers"] = [_peer(a) for a in core.boat_peers]

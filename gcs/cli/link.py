@@ -2,15 +2,16 @@
 default; a SiK or XBee radio with ``--radio``).
 
 Each side is a UDP endpoint or a pty serial device (``serial-pty``: the GCS or the boats open the
-``/dev/pts/N`` it prints with ``serial:/dev/pts/N:57600``, as a USB radio; ``serial-pty:PATH``
-also links it at ``PATH``); the device names are printed one a line (``gcs-side DEVICE``,
-``boats-side DEVICE``) on stdout, or as one JSON object with ``--json``. ``--radio`` picks the
-radio (see :mod:`simulator.radio`): ``transparent`` (the default, the channel below), ``sik`` (a
-SiK pair: ``--air-rate`` kbit/s apart from the serial baud, ``--ecc``, MAVLink framing, TDM,
+``/dev/pts/N`` it prints with ``serial:/dev/pts/N:57600``, as a USB radio; ``serial-pty:PATH`` also
+links it at ``PATH``); the device names are printed one a line (``gcs-side DEVICE``, ``boats-side
+DEVICE``) on stdout, or as one JSON object with ``--json``; SIGUSR1 unplugs every pty side linked at
+a PATH and plugs a new one in there (a USB radio pulled out and put back). ``--radio`` picks the
+radio (see :mod:`simulator.radio`): ``transparent`` (the default, the channel below), ``sik`` (a SiK
+pair: ``--air-rate`` kbit/s apart from the serial baud, ``--ecc``, MAVLink framing, TDM,
 ``--duty-cycle``, ``--lbt-rssi``, its 1 850-byte buffer, RADIO_STATUS to each host after its
 HEARTBEATs), ``sik-multipoint`` (RFD's, a master at the GCS handing out ``--nodes`` node ids and
-slots) or ``xbee`` (an XBee 900HP: the GCS's side speaks API frames, ``--xbee-api 2`` escaped;
-the GCS opens it as ``xbee:DEVICE:BAUD``).
+slots) or ``xbee`` (an XBee 900HP: the GCS's side speaks API frames, ``--xbee-api 2`` escaped; the
+GCS opens it as ``xbee:DEVICE:BAUD``).
 
 Transparent: frames occupy one shared channel for ``bytes · 10 / baud`` seconds; overlapping
 frames from different stations collide and are lost (default), or with ``--csma`` wait for a
@@ -44,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--gcs-side",
         required=True,
         metavar="URL",
-        help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550, or serial-pty[:PATH]",
+        help="endpoint of the GCS, e.g. udpout:127.0.0.1:14550, or serial-pty[:PATH] (SIGUSR1 "
+        "unplugs a pty linked at PATH and plugs a new one in there)",
     )
     from simulator.radio import PROFILES
 
@@ -240,6 +242,11 @@ def run(args: argparse.Namespace) -> int:
                 pass
         if args.duration is not None:
             loop.call_later(args.duration, stop.set)
+        replug = asyncio.Event()
+        try:
+            loop.add_signal_handler(signal.SIGUSR1, replug.set)
+        except (NotImplementedError, RuntimeError, AttributeError):
+            pass
 
         def ready(addrs):
             shown = {side: _shown(a) for side, a in addrs.items()}
@@ -271,6 +278,7 @@ def run(args: argparse.Namespace) -> int:
             stop=stop,
             on_ready=ready,
             radio=radio,
+            replug=replug,
         )
         return core, time.monotonic() - t0
 

@@ -9,7 +9,8 @@ learnt from what arrives), ``udpout:HOST:PORT`` sends to a fixed peer from an ep
 ``serial-pty`` makes a pseudo-terminal pair (:func:`gcs.link.pty.open_pty`): the relay holds the
 master, and the GCS or the boats open the slave (``/dev/pts/N``) with pyserial as they would a USB
 radio; ``serial-pty:PATH`` also puts a symlink at ``PATH`` to it (a stable name, as udev's
-``/dev/serial/by-id``). A pty side's reads are bursts as datagrams are; what the relay writes
+``/dev/serial/by-id``), which also lets it be unplugged and plugged in again (``replug``). A pty
+side's reads are bursts as datagrams are; what the relay writes
 while nobody holds the slave open waits in the pty (a few kB) and beyond that is dropped and
 counted (``pty_dropped``), as a radio's serial output is.
 """
@@ -66,6 +67,7 @@ class _PtySide:
         self.side = side
         self.on_datagram = on_datagram
         self.dropped = 0
+        self.replugs = 0
         loop.add_reader(pty.master, self._readable)
 
     @property
@@ -79,6 +81,18 @@ class _PtySide:
 
     def sendto(self, data: bytes, addr: Address) -> None:
         self.dropped += len(data) - self.pty.write(data)
+
+    def replug(self) -> bool:
+        """Unplug the device and plug a new one in at the same path (a side linked at a PATH
+        only: a bare /dev/pts/N would not come back under its name). False when not linked."""
+        path = self.pty.link_path
+        if path is None:
+            return False
+        self.close()
+        self.pty = open_pty(path)
+        self.loop.add_reader(self.pty.master, self._readable)
+        self.replugs += 1
+        return True
 
     def close(self) -> None:
         self.loop.remove_reader(self.pty.master)
@@ -132,6 +146,7 @@ async def serve(
     on_ready: Callable[[dict[str, Address]], None] | None = None,
     wall: Callable[[], float] = time.monotonic,
     radio: RadioModel | None = None,
+    replug: asyncio.Event | None = None,
 ) -> RelayCore:
     """Run the relay until ``stop`` is set; return the core (its channel holds the stats).
 
@@ -152,6 +167,10 @@ async def serve(
     radio : RadioModel, optional
         The radio profile (:func:`simulator.radio.make_radio`); default the transparent
         channel of ``params`` and ``seed``.
+    replug : asyncio.Event, optional
+        Each time it is set, every pty side linked at a PATH is unplugged and plugged in again
+        (a new pty, the same PATH; ``oceano link`` sets it on SIGUSR1), and the event cleared:
+        what a USB radio pulled out and put back does to the process that has it open.
     """
     ep_b, ep_g = Endpoint.parse(boats_side), Endpoint.parse(gcs_side)
     core = RelayCore(
@@ -189,15 +208,24 @@ async def serve(
             timeout = None if nxt is None else max(0.0, nxt - (wall() - t0))
             wake.clear()
             wake_task = asyncio.ensure_future(wake.wait())
-            await asyncio.wait(
-                {wake_task, stop_task}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
-            )
-            wake_task.cancel()
+            waits = {wake_task, stop_task}
+            if replug is not None:
+                waits.add(asyncio.ensure_future(replug.wait()))
+            await asyncio.wait(waits, timeout=timeout, return_when=asyncio.FIRST_COMPLETED)
+            for task in waits - {stop_task}:
+                task.cancel()
+            if replug is not None and replug.is_set():
+                replug.clear()
+                for t in transports.values():
+                    if isinstance(t, _PtySide):
+                        t.replug()
         stop_task.cancel()
     finally:
         tb.close()
         tg.close()
-        core.pty_dropped = sum(t.dropped for t in transports.values() if isinstance(t, _PtySide))
+        ptys = [t for t in transports.values() if isinstance(t, _PtySide)]
+        core.pty_dropped = sum(t.dropped for t in ptys)
+        core.pty_replugs = sum(t.replugs for t in ptys)
     return core
 
 

@@ -2,14 +2,16 @@
 --radio sik --gcs-side serial-pty --boats-side serial-pty`` makes two ptys, the GCS opens one as
 ``serial:/dev/pts/N:57600`` and ``oceano sim --boats 3`` the other, as they would USB radios; the
 boats complete their missions, the radio injected RADIO_STATUS after the heartbeats it forwarded,
-and its buffer never overflowed. With ``--radio xbee`` the GCS opens its side as
-``xbee:/dev/pts/N:57600`` and speaks API frames to the radio."""
+and its buffer never overflowed; the GCS's pty, unplugged and plugged in again mid-mission
+(``oceano link`` on SIGUSR1), is reopened and the fleet heard again. With ``--radio xbee`` the
+GCS opens its side as ``xbee:PATH:57600`` and speaks API frames to the radio."""
 
 from __future__ import annotations
 
 import asyncio
 import json
 import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -44,6 +46,7 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         f.write_text(leg_mission((0.0, 25.0 * s), (30.0, 25.0 * s), name=f"boat {s}"))
         missions += ["--mission", f"{s}:{f}"]
     states, link_json = tmp_path / "states.jsonl", tmp_path / "link.json"
+    gcs_path = tmp_path / "gcs-radio"
     log = {name: tmp_path / f"{name}.log" for name in ("gcs", "link", "sim")}
     with ProcessGroup() as group:
         link = group.start(
@@ -51,7 +54,7 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
             "--radio",
             radio,
             "--gcs-side",
-            "serial-pty",
+            f"serial-pty:{gcs_path}",  # a stable name: unplugged and plugged in again below
             "--boats-side",
             "serial-pty",
             "--speed",
@@ -63,7 +66,7 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         )
         devices = wait_until(lambda: _devices(log["link"]), "the ptys", [link], timeout_s=30)
         assert devices["radio"] == radio
-        assert devices["gcs_side"].startswith("/dev/pts/")
+        assert devices["gcs_side"] == str(gcs_path) and gcs_path.is_symlink()
         assert devices["boats_side"].startswith("/dev/pts/")
         gcs = group.start(
             "gcs",
@@ -97,12 +100,33 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
                 s.get("mission", {}).get("finished") for s in latest.values()
             )
 
+        def heard() -> int:
+            return len({s["vessel"] for s in read_states(states)})
+
+        # Mid-mission the GCS's radio is pulled out and put back: the GCS reopens its device
+        # and the fleet is heard again.
+        wait_until(lambda: heard() == len(BOATS), "every boat heard", [link, gcs, sim])
+        before = len(read_states(states))
+        link.send_signal(signal.SIGUSR1)
+        t0 = time.monotonic()
+        wait_until(lambda: "reopened" in log["gcs"].read_text(), "the GCS reopened", [gcs])
+
+        def heard_again() -> bool:
+            return {s["vessel"] for s in read_states(states)[before:]} == set(BOATS)
+
+        wait_until(heard_again, "the fleet heard again", [link, gcs, sim], timeout_s=30)
+        heard_after_s = time.monotonic() - t0
         wait_until(finished, "the three missions finished", [link, gcs, sim], timeout_s=150)
         for p in (gcs, link, sim):
             p.send_signal(signal.SIGINT)  # the relay writes its report on the way out
         link.wait(15)
     report = json.loads(link_json.read_text())
     assert report["speed"] == SPEED and report["frames_sent"] > 0
+    assert report["pty_replugs"] == 1
+    # the serial link polls the path after 0.5 s, then 1 s, 2 s: the fleet is back within 3 s
+    # (10 s allowed: a loaded machine delays every process)
+    assert heard_after_s < 10.0, f"fleet heard {heard_after_s:.1f} s after the replug"
+    print(f"fleet heard again {heard_after_s:.2f} s after the GCS's radio was replugged")
     if radio == "sik":
         radios = report["per_radio"]
         # RADIO_STATUS to each host after the heartbeats its radio forwarded
