@@ -530,9 +530,6 @@ class SikLink:
 
     # -- the TDM ---------------------------------------------------------------------------------
 
-    def _slots(self) -> list[SikRadio]:
-        return self.radios
-
     def _idle(self) -> bool:
         return not self._joining and not any(r.buf for r in self.radios)
 
@@ -552,6 +549,8 @@ class SikLink:
                 if self._slot == 0 and self._joining:
                     self._assign()
                 if self._idle():
+                    if not math.isfinite(until_s):
+                        return  # the end of the run: nothing left to send
                     # Every radio yields at once: skip whole idle rounds without stepping them.
                     round_s = len(self.radios) * (tm.latency_s + tm.silence_s)
                     k = math.floor((until_s - self._t) / round_s)
@@ -717,12 +716,8 @@ class SikLink:
         return min(times) if times else None
 
     def flush(self) -> list[Delivery]:
-        """Everything the radios still hold, sent (ends the run)."""
-        t = self._t
-        while not self._idle():
-            t = max(t, self._t) + self.timing.window_s
-            self._advance(t)
-        return self.deliveries(math.inf if not self._ready else max(d.t_s for d in self._ready))
+        """Everything the radios still hold, sent and delivered (ends the run)."""
+        return self.deliveries(math.inf)
 
     def _refresh_stats(self) -> None:
         self.stats.per_radio = {r.name: r.summary() for r in self.radios}

@@ -131,8 +131,9 @@ def test_sik_serial_buffer_overflows_at_1850_bytes_and_counts_the_drop():
     radio = link.radios[1]
     assert radio.high_water == SERIAL_BUFFER_BYTES == 1850
     assert radio.overflow_bytes == 150 and link.stats.serial_overflows == 1
-    out = link.deliveries(10.0)
+    out = link.flush()
     assert sum(len(d.data) for d in out) == 1850  # what the buffer held, and no more
+    assert link.flush() == [] and not radio.buf
     assert link.stats.serial_overflow_bytes == 150
 
 
