@@ -1,16 +1,21 @@
-"""The final merge's speed, against a per-sounding Python loop in the same run.
+"""The final merge's speed, each stage against a named peer in the same run.
 
-1. Re-georeferencing (:func:`gcs.survey.merge.georeference`: ``searchsorted``, a cubic Hermite
-   on the smoothed track, the across-track offset, the horizontal σ), in soundings per second,
-   for 1 M soundings of a 10 Hz multibeam (256 beams) along a 5 Hz track, against a Python loop
-   doing the same per sounding (``bisect`` and ``math``) on a 20 000-sounding slice. The
-   issue's target: ≥ 1 M soundings/s on one core.
+1. Re-georeferencing (:func:`gcs.survey.merge.regeoreference`: the smoothed pose at each ping's
+   time by ``searchsorted`` and a cubic Hermite on the track, written into a copy of the log's
+   records, and each sounding's landing point, horizontal σ and shift from the boat's own), in
+   soundings per second, for 1 M soundings of a 10 Hz multibeam (256 beams) along a 5 Hz track,
+   against a Python loop doing the same per sounding (``bisect`` and ``math``) on a
+   20 000-sounding slice. The issue's target: ≥ 1 M soundings/s on one core.
    The soundings go through the boats' one log format: written by the boat's
    :class:`simulator.vehicle.soundings.SoundingLog` to a temporary file and read back by the
    merge's :func:`gcs.survey.merge.read_sounding_log` (a memory map), timed against reading the
    whole file into memory (``np.frombuffer`` over ``read_bytes``, what a naive reader does).
-2. Gridding (:func:`gcs.survey.merge.grid_soundings`) of the same soundings, per second, with
-   their vertical σ from the log's sonar metadata (:func:`gcs.survey.merge.vertical_sigma_m`).
+2. Gridding the same soundings: the boat's gridder on them (:func:`gcs.survey.merge.grid_log`,
+   :class:`simulator.vehicle.soundings.OnboardGrid`: swath despike, per-cell seeds and flier
+   test, plane fits, a second of pings between polls) and the live grid's merge of its cell
+   summaries (:func:`gcs.survey.merge.final_grid`), per second, against the stand-in it
+   replaced (an inverse-variance mean per cell by ``np.bincount``, no flier test: kept here as
+   the peer).
 3. The RTS smoother's backward pass (:func:`estimator.smoother.rts_smooth`) over an hour of a
    boat at 5 Hz (18 000 steps), against filterpy's ``rts_smoother`` on the same history.
 
@@ -36,10 +41,11 @@ from estimator import Measurement, VesselFilter
 from estimator.smoother import FilterHistory, rts_smooth
 from gcs.survey.merge import (
     Track,
-    georeference,
-    grid_soundings,
+    final_grid,
+    grid_log,
     read_sounding_log,
-    vertical_sigma_m,
+    regeoreference,
+    sonar_spec,
 )
 from simulator.sonar import SonarSpec
 from simulator.vehicle.soundings import SOUNDING_DTYPE, SoundingLog
@@ -98,6 +104,31 @@ def _loop(t_s, range_m, angle_rad, tr: Track) -> list[tuple[float, float, float]
     return out
 
 
+def _stand_in(
+    x_m: np.ndarray, y_m: np.ndarray, depth_m: np.ndarray, sigma_m: np.ndarray, cell_m: float
+) -> tuple[np.ndarray, ...]:
+    """The peer: the merge's former grid, an inverse-variance mean per cell (no flier test)."""
+    i = np.floor(x_m / cell_m).astype(np.int64)
+    j = np.floor(y_m / cell_m).astype(np.int64)
+    i0, j0 = int(i.min()), int(j.min())
+    nx = int(i.max()) - i0 + 1
+    size = nx * (int(j.max()) - j0 + 1)
+    flat = (j - j0) * nx + (i - i0)
+    w = 1.0 / (sigma_m * sigma_m)
+    hits = np.bincount(flat, minlength=size)
+    sw = np.bincount(flat, w, size)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.bincount(flat, w * depth_m, size) / sw
+        res = depth_m - mean[flat]
+        spread = np.bincount(flat, w * res * res, size) / sw
+        sigma = np.maximum(np.sqrt(1.0 / sw), np.sqrt(spread / np.maximum(hits, 1)))
+    lo = np.full(size, np.inf)
+    hi = np.full(size, -np.inf)
+    np.minimum.at(lo, flat, depth_m)
+    np.maximum.at(hi, flat, depth_m)
+    return mean, 1.96 * sigma, hits, lo, hi
+
+
 def _best(fn, repeat: int = 3) -> float:
     best = math.inf
     for _ in range(repeat):
@@ -144,7 +175,7 @@ def main() -> None:
         )
         log = read_sounding_log(path)
         rec = np.array(log.records)  # in memory before the temporary file goes
-        sig = vertical_sigma_m(log)
+        spec = sonar_spec(log)
     print(
         f"read the boat's log of {rec.size} soundings ({size / 1e6:.1f} MB) and sum a field: "
         f"{read * 1e3:.1f} ms memory-mapped; whole file read in {naive * 1e3:.1f} ms; "
@@ -153,23 +184,38 @@ def main() -> None:
     t = rec["t_ms"] * 1e-3
     rng_m, ang = rec["range_m"].astype(float), rec["angle_rad"].astype(float)
     n = t.size
-    vec = _best(lambda: georeference(t, rng_m, ang, tr))
+    vec = _best(lambda: regeoreference(rec, tr))
     m = 20_000
     loop = _best(lambda: _loop(t[:m], rng_m[:m], ang[:m], tr), repeat=2)
-    placed = georeference(t, rng_m, ang, tr)
+    regeo = regeoreference(rec, tr)
     ref = np.array(_loop(t[:m], rng_m[:m], ang[:m], tr))
     agree = max(
-        np.max(np.abs(placed.x_m[:m] - ref[:, 0])), np.max(np.abs(placed.sigma_h_m[:m] - ref[:, 2]))
+        np.max(np.abs(regeo.x_m[:m] - ref[:, 0])),
+        np.max(np.abs(regeo.sigma_h_m[:m] - ref[:, 2])),
     )
     v_rate, l_rate = n / vec, m / loop
-    print(f"re-georeference {n} soundings: {vec * 1e3:.1f} ms, {v_rate / 1e6:.2f} M soundings/s")
+    print(
+        f"re-georeference {n} soundings (records with the smoothed pose, landing points, σ): "
+        f"{vec * 1e3:.1f} ms, {v_rate / 1e6:.2f} M soundings/s"
+    )
     print(
         f"  per-sounding Python loop: {l_rate / 1e3:.0f} k soundings/s; vectorised / loop = "
         f"{v_rate / l_rate:.0f}× (agree within {agree:.1e} m)"
     )
-    depth = rec["depth_m"].astype(float)
-    g = _best(lambda: grid_soundings(placed.x_m, placed.y_m, depth, sig, 5.0))
-    print(f"grid {n} soundings into 5 m cells: {g * 1e3:.1f} ms, {n / g / 1e6:.2f} M soundings/s")
+    g_log = _best(lambda: grid_log(regeo, spec, 5.0), repeat=2)
+    gridded = grid_log(regeo, spec, 5.0)
+    g_live = _best(lambda: final_grid([gridded], 5.0), repeat=2)
+    depth = regeo.records["depth_m"].astype(float)
+    sig = spec.sigma_m(depth, regeo.records["angle_rad"])
+    g_peer = _best(lambda: _stand_in(regeo.x_m, regeo.y_m, depth, sig, 5.0))
+    ours = g_log + g_live
+    print(
+        f"grid {n} soundings into 5 m cells: the boat's gridder {g_log * 1e3:.0f} ms "
+        f"({gridded.counts['cells']} cells, {gridded.counts['rejected_fliers']} rejected), the "
+        f"live grid's merge {g_live * 1e3:.1f} ms: {n / ours / 1e6:.2f} M soundings/s; the "
+        f"stand-in mean {g_peer * 1e3:.1f} ms ({n / g_peer / 1e6:.1f} M/s); ours / stand-in = "
+        f"{ours / g_peer:.1f}× the time"
+    )
 
     # an hour at 5 Hz through the per-vessel filter, then both smoothers on its history
     steps = 18_000

@@ -11,11 +11,14 @@ Exit status 1 with the planner's message on a bad file or an infeasible plan.
 
 ``--merge BOAT_LOG... --tlog FILE.tlog --out DIR`` (after recovery; :mod:`gcs.survey.merge`): the
 final grid from the boats' sounding logs, each sounding re-georeferenced with the GCS's fused
-track from its tlog, smoothed forward and backward; writes ``DIR/bathymetry.tif`` and
-``DIR/merge.json``. ``--db STATE_DB`` checks the logs' origin against the GCS's and names its
-surveys; ``--live FILE.tif`` reports where the final grid disagrees with a live grid; ``--cell``
-sets the lattice's cell size; ``--config`` is the run's gcs.toml (as for ``oceano replay``).
-Exit status 1 naming the file on a bad log, tlog or grid.
+track from its tlog, smoothed forward and backward, gridded by the boats' own gridder and merged
+by the live grid's code; writes ``DIR/bathymetry.tif``, ``DIR/bathymetry.nc`` (the live grid's
+formats) and ``DIR/merge.json``. ``--db STATE_DB`` checks the logs' origin against the GCS's and
+takes the survey's area, S-44 order and cell size from its survey record (``--survey ID`` when it
+holds several); without it the grid covers the cells' bounding box. ``--order`` sets the S-44
+order (default the survey's, else 1a); ``--live FILE.tif`` reports where the final grid disagrees
+with a live grid; ``--cell`` sets the lattice's cell size; ``--config`` is the run's gcs.toml (as
+for ``oceano replay``). Exit status 1 naming the file on a bad log, tlog, state DB or grid.
 """
 
 from __future__ import annotations
@@ -96,8 +99,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out",
         metavar="DIR",
-        help="write boat_<id>.geojson per boat and lines.csv here (with --merge: bathymetry.tif "
-        "and merge.json)",
+        help="write boat_<id>.geojson per boat and lines.csv here (with --merge: bathymetry.tif, "
+        "bathymetry.nc and merge.json)",
     )
     merge = parser.add_argument_group("after recovery (--merge)")
     merge.add_argument(
@@ -111,7 +114,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--tlog", metavar="FILE", help="the GCS's tlog (or a rotated log's index, base or folder)"
     )
     merge.add_argument(
-        "--db", metavar="STATE_DB", help="the GCS's state DB: its origin and surveys (optional)"
+        "--db",
+        metavar="STATE_DB",
+        help="the GCS's state DB: its origin; the survey's area, order, cell size (optional)",
+    )
+    merge.add_argument(
+        "--survey", metavar="ID", help="the survey of --db to grid over (when it holds several)"
+    )
+    merge.add_argument(
+        "--order",
+        choices=("exclusive", "special", "1a", "1b", "2"),
+        help="S-44 order the final grid is judged to (default: the survey's, else 1a)",
     )
     merge.add_argument(
         "--live", metavar="FILE.tif", help="a live grid GeoTIFF to compare the final grid with"
@@ -121,7 +134,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="M",
-        help="cell size of the final grid, m (default the survey lattice's, 5)",
+        help="cell size of the final grid, m (default: the survey grid's, else 5)",
     )
     merge.add_argument("--config", metavar="GCS_TOML", help="the run's gcs.toml (for the replay)")
     parser.add_argument(
@@ -193,8 +206,8 @@ def _merge(args: argparse.Namespace) -> int:
 
     from dialect.soundings import DEFAULT_CELL_M
     from gcs.config import ConfigError, load_config
-    from gcs.errors import StoreError
-    from gcs.survey.merge import MergeError, merge
+    from gcs.errors import StoreError, SurveyError
+    from gcs.survey.merge import DEFAULT_ORDER, MergeError, merge
 
     if not args.tlog or not args.out:
         print(
@@ -202,6 +215,9 @@ def _merge(args: argparse.Namespace) -> int:
             "track) and --out DIR",
             file=sys.stderr,
         )
+        return 2
+    if args.survey and not args.db:
+        print("oceano survey --merge: --survey ID needs --db STATE_DB", file=sys.stderr)
         return 2
     try:
         config = None
@@ -211,32 +227,43 @@ def _merge(args: argparse.Namespace) -> int:
             config = core_config(load_config(args.config))
         origin: tuple[float, float] | None = None
         surveys: list[str] = []
+        book = None
         if args.db:
-            origin, surveys = _db_facts(args.db)
+            origin, docs = _db_facts(args.db)
+            surveys = sorted(docs)
+            book = _survey_of(args.db, docs, args.survey)
+        cell = args.cell or (book.grid.cell_m if book is not None and book.grid else DEFAULT_CELL_M)
         fig = merge(
             args.merge,
             args.tlog,
             args.out,
             config=config,
-            cell_m=args.cell or DEFAULT_CELL_M,
+            cell_m=cell,
             live=args.live,
             gcs_origin=origin,
             surveys=surveys,
+            area=book.area if book is not None else None,
+            order=args.order or (book.order if book is not None else DEFAULT_ORDER),
         )
-    except (MergeError, StoreError, ConfigError) as exc:
+    except (MergeError, StoreError, SurveyError, ConfigError) as exc:
         print(f"oceano survey: {exc}", file=sys.stderr)
         return 1
     g = fig["grid"]
     print(
-        f"final grid: {g['cells']} cells of {fig['cell_m']:g} m from {g['soundings']} soundings, "
-        f"depth {g['depth_m']['min']:.2f}–{g['depth_m']['max']:.2f} m, least depth "
-        f"{g['least_depth_m']:.2f} m, u95 rms {g['u95_m']['rms']} m"
+        f"final grid: {g['cells']} cells of {fig['cell_m']:g} m from {g['soundings']} soundings "
+        f"over {'survey ' + book.survey_id if book is not None else g['area']}, depth "
+        f"{g['depth_m']['min']:.2f}–{g['depth_m']['max']:.2f} m, least depth "
+        f"{g['least_depth_m']} m, u95 rms {g['u95_m']['rms']} m; {g['compliant']} cells "
+        f"({100 * g['compliant_share']:.1f} % of the area's) S-44 {g['order']} compliant, "
+        f"{g['flagged']['flier']} flagged fliers, {g['flagged']['inconsistent']} inconsistent"
     )
     for log in fig["logs"]:
         print(
             f"  {Path(log['file']).name}: vessel {log['sysid']}, {log['placed']} of "
-            f"{log['soundings']} soundings placed, moved {log['shift_m']['mean']} m on average "
-            f"(p95 {log['shift_m']['p95']} m), horizontal 1σ {log['horizontal_sigma_m']['mean']} m"
+            f"{log['soundings']} soundings placed, {log['gridded']} gridded, "
+            f"{log['rejected_fliers']} rejected as fliers, {log['cells']} cells; moved "
+            f"{log['shift_m']['mean']} m on average (p95 {log['shift_m']['p95']} m), "
+            f"horizontal 1σ {log['horizontal_sigma_m']['mean']} m"
         )
     if "live" in fig:
         lv = fig["live"]
@@ -244,12 +271,12 @@ def _merge(args: argparse.Namespace) -> int:
             f"  against the live grid {lv['file']}: {lv['cells_compared']} cells, rms "
             f"{lv['rms_m']} m, {lv['beyond_2x_u95']} beyond 2× their combined u95"
         )
-    print(f"wrote {g['file']} and {Path(args.out) / 'merge.json'}")
+    print(f"wrote {g['file']}, {g['netcdf']} and {Path(args.out) / 'merge.json'}")
     return 0
 
 
-def _db_facts(path: str) -> tuple[tuple[float, float] | None, list[str]]:
-    """The GCS's origin (from its networks' records) and its survey ids, from a state DB."""
+def _db_facts(path: str) -> tuple[tuple[float, float] | None, dict[str, dict]]:
+    """The GCS's origin (from its networks' records) and its survey records, from a state DB."""
     from pathlib import Path
 
     from gcs.errors import StoreError
@@ -260,12 +287,27 @@ def _db_facts(path: str) -> tuple[tuple[float, float] | None, list[str]]:
     store = Store(path)
     try:
         origins = {c.origin for c in store.channels() if c.origin is not None}
-        surveys = sorted(store.surveys())
+        surveys = store.surveys()
     finally:
         store.close()
     if len(origins) > 1:
         raise StoreError(f"{path}: the networks hold different origins {sorted(origins)}")
     return (origins.pop() if origins else None), surveys
+
+
+def _survey_of(path: str, docs: dict[str, dict], wanted: str | None):
+    """The survey the final grid covers: ``wanted``, or the state DB's only one (None: none and
+    none asked for); :class:`SurveyError` naming the DB when it is ambiguous or missing."""
+    from gcs.errors import SurveyError
+    from gcs.survey import from_record
+
+    if wanted is None and len(docs) > 1:
+        raise SurveyError(f"{path}: surveys {sorted(docs)}: name the one to grid with --survey")
+    if wanted is not None and wanted not in docs:
+        raise SurveyError(f"{path}: no survey {wanted!r} (surveys: {sorted(docs) or 'none'})")
+    if not docs:
+        return None
+    return from_record(docs[wanted if wanted is not None else next(iter(docs))])
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -1,9 +1,15 @@
-"""After recovery: the final grid from the boats' full-rate sounding logs, re-georeferenced with
-the GCS's smoothed fused track.
+"""After recovery: the final grid from the boats' full-rate sounding logs, gridded by the boat's own
+gridder on the GCS's smoothed fused track, and merged by the live grid's own code.
 
-The boats log every sounding with their own navigation position; the GCS fused every sample it
-heard into a better track (the paper's point: 0.11 m against raw GNSS's 0.70 m), and after the
-run the whole track is known, so it can be smoothed forward and backward. The merge:
+The boats log every sounding with their own navigation pose; the GCS fused every sample it heard
+into a better track (the paper's point: 0.11 m against raw GNSS's 0.70 m), and after the run the
+whole track is known, so it can be smoothed forward and backward. The final grid is the live
+grid made again from everything, with that track: **one gridding code** (the boat's
+:class:`simulator.vehicle.soundings.OnboardGrid`: a plane fit per cell, its depth at the cell's
+centre, two-stage flier rejection, an honest σ, as :mod:`dialect.soundings` has it) and **one
+merging code** (the GCS's :class:`gcs.survey.grid.LiveGrid`: boats combined by inverse variance
+with its consistency term, fliers and inconsistent cells flagged, S-44 per cell), so the final
+and the live grids differ only by what the radio lost and by the positions. The merge:
 
 1. **Reads each log** (:func:`read_sounding_log`) in the boat's one format, through the boat's
    own reader (:func:`simulator.vehicle.soundings.read_sounding_log`; the layout is in
@@ -21,60 +27,81 @@ run the whole track is known, so it can be smoothed forward and backward. The me
    with its history recorded, and smoothed (:func:`estimator.smoother.smooth_run`). A silence
    longer than the fusion's ``max_gap_s`` or a reboot starts a new interval, smoothed apart; no
    sounding is placed across two intervals.
-3. **Re-georeferences** every sounding (:func:`georeference`, vectorised: ``searchsorted`` and a
-   cubic Hermite between the two smoothed states around its time, on their positions and
-   velocities): position = smoothed position + the across-track offset ``range·sin(angle)``
-   perpendicular to the smoothed heading, starboard to the right of it; horizontal 1σ = the
-   larger axis of the smoothed position covariance plus the heading's σ times the offset
-   (a heading error swings the offset along-track).
-4. **Grids** (:func:`grid_soundings`, one function so the survey's own grid can replace it) on
-   the survey lattice (:mod:`dialect.soundings`): per cell the inverse-variance mean depth, its
-   95 % uncertainty, hits, min and max; writes ``bathymetry.tif`` (bands depth, u95, hits; the
-   CRS the fleet's local ENU tangent plane, ``+proj=ortho`` at the origin) and ``merge.json``.
-5. **Compares** with a live grid GeoTIFF if given (:func:`compare_live`): RMS difference and the
+3. **Re-georeferences** the records (:func:`regeoreference`, vectorised): the smoothed pose at
+   each ping's time (:func:`track_at`: ``searchsorted`` and a cubic Hermite between the two
+   smoothed states around it, on their positions and velocities; the heading linear on its
+   wrapped difference), computed once a ping and repeated over its beams, replaces the record's
+   ``x_m``, ``y_m``, ``heading_rad``; records outside the track are left out. The gridder puts
+   each sounding across track itself, ``range·sin(angle)`` to starboard of the heading
+   (:func:`simulator.vehicle.soundings.georeference`, the formula of :func:`georeference` here).
+   Each sounding's horizontal 1σ is the larger axis of the smoothed position covariance plus the
+   heading's σ times the offset (a heading error swings the offset along-track).
+4. **Grids each log** (:func:`grid_log`): its re-georeferenced records in time order, a second of
+   pings at a time, into a fresh :class:`~simulator.vehicle.soundings.OnboardGrid` with the
+   boat's settings and the log's sonar noise model (:func:`sonar_spec`,
+   :meth:`simulator.sonar.SonarSpec.sigma_m`), polled on the log's clock after each chunk (so
+   cells close as they did on the boat and the open-cell cap holds) and flushed at the end: the
+   log's :class:`~dialect.soundings.CellSummary` s, each with the RMS horizontal σ of the log's
+   soundings in its cell (the THU's input, as the fused σ is for a live summary).
+5. **Merges** every log's summaries in one :class:`~gcs.survey.grid.LiveGrid`
+   (:func:`final_grid`) over the survey's area (``area``: from the state DB's survey record,
+   :func:`gcs.survey.record.from_record`) or, without one, the bounding box of the cells; writes
+   ``bathymetry.tif`` and ``bathymetry.nc`` with :mod:`gcs.survey.exports` (the live grid's
+   files: bands depth, uncertainty (u95), hits; the CRS the fleet's local ENU tangent plane) and
+   ``merge.json`` (per log: soundings gridded and rejected as fliers, cells; per grid: cells,
+   compliance, flags).
+6. **Compares** with a live grid GeoTIFF if given (:func:`compare_live`): RMS difference and the
    cells that differ by more than twice their combined u95.
 
 A sounding's vertical 1σ is the sounder's data sheet as the boat's sonar models it
 (:meth:`simulator.sonar.SonarSpec.sigma_m`: ``(a + b·depth) / cos(angle)``, outer beams
-noisier), ``a``/``b`` from the log's ``sonar`` metadata (``sigma_a_m``, ``sigma_b``) or
-:data:`DEFAULT_SIGMA_A_M`, :data:`DEFAULT_SIGMA_B`. Depth is not tide-reduced.
+noisier), from the log's ``sonar`` metadata (:class:`~simulator.sonar.SonarSpec`'s defaults
+where a field is missing). Depth is not tide-reduced.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from operator import attrgetter
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from dialect.messages import GCS_SYSTEM_ID, VesselSample
-from dialect.soundings import DEFAULT_CELL_M
+from dialect.soundings import DEFAULT_CELL_M, CellSummary
 from estimator import Measurement, VesselFilter
 from estimator.smoother import FilterHistory, smooth_run
+from planner.geodesy import GeoOrigin
+from planner.survey_area import Region
 from simulator.errors import SimulatorParameterError, SoundingLogError
 from simulator.sonar import SonarSpec
 from simulator.vehicle import soundings as boatlog
-from simulator.vehicle.soundings import MAGIC, SOUNDING_DTYPE
+from simulator.vehicle.soundings import MAGIC, SOUNDING_DTYPE, OnboardGrid
 
 from ..core import CoreConfig, GcsCore, Publish
 from ..core.fusion import FusedState, Fusion, to_estimator
-from ..errors import SurveyError, TlogError
+from ..errors import ExportError, GridError, SurveyError, TlogError
 from ..records.replay import source_system
 from ..records.tlog import read_tlogs
+from .grid import FLAG_FLIER, FLAG_INCONSISTENT, MAX_AREA_CELLS, GridLayers, LiveGrid
 
-DEFAULT_SIGMA_A_M = 0.01
-DEFAULT_SIGMA_B = 0.001
-MAX_CELLS = 50_000_000  # a raster larger than this is an error (a stray position, not a survey)
+#: The soundings fed to the gridder between two polls, s of the log's clock (whole pings).
+CHUNK_S = 1.0
+#: The S-44 order the final grid is judged against when no survey names one.
+DEFAULT_ORDER = "1a"
 _ANGULAR = np.arange(9) == 6  # the heading, in the estimator's state order
 _IX, _IVX, _IY, _IVY, _IH = 0, 1, 3, 4, 6
 #: The log's metadata length, a u4 at byte 12 (simulator/vehicle/soundings.py's docstring); read
 #: only to count the cut bytes of a log without one whole record (no memory map to ask).
 _META_LENGTH = struct.Struct("<12xI")
+_SUMMARY = attrgetter("i", "j", "depth_m", "sigma_m", "hits", "min_m", "max_m")
+_SPEC_FIELDS = frozenset(f.name for f in dataclasses.fields(SonarSpec))
 
 
 class MergeError(SurveyError):
@@ -260,32 +287,34 @@ def tracks_from_tlog(
 
 
 # -------------------------------------------------------------------------- re-georeferencing
-class Placed(NamedTuple):
-    """Soundings re-georeferenced (local ENU, m); ``inside`` False where the track does not cover
-    the sounding's time (those rows are NaN)."""
+class TrackAt(NamedTuple):
+    """A smoothed track at given times: position (local ENU, m), heading (ENU yaw, rad), the
+    position covariance terms ``pxx, pxy, pyy`` (m²) and the heading's variance (rad²); ``inside``
+    False where the track does not cover the time (those rows are NaN)."""
 
     x_m: np.ndarray
     y_m: np.ndarray
-    sigma_h_m: np.ndarray
+    heading_rad: np.ndarray
+    pxx: np.ndarray
+    pxy: np.ndarray
+    pyy: np.ndarray
+    var_heading: np.ndarray
     inside: np.ndarray
 
 
-def georeference(
-    t_s: np.ndarray, range_m: np.ndarray, angle_rad: np.ndarray, track: Track
-) -> Placed:
-    """Place soundings (times on the vessel's clock, s) with a smoothed track, vectorised.
+def track_at(t_s: np.ndarray, track: Track) -> TrackAt:
+    """The smoothed pose at times ``t_s`` (the vessel's clock, s), vectorised.
 
     Position: a cubic Hermite between the two track states around each time (their positions
-    and velocities), plus the across-track offset ``range·sin(angle)`` to starboard (right of
-    the heading: ``(sin θ, −cos θ)`` for ENU yaw θ). Heading: linear on the wrapped difference.
-    Covariance: linear between the two states.
+    and velocities). Heading: linear on the wrapped difference. Covariance: linear between the
+    two states. A time outside the track, or between two smoothing intervals, is not inside.
     """
     t_s = np.asarray(t_s, dtype=float)
     tt = track.t_s
     n = tt.size
     if n < 2:
         nan = np.full(t_s.shape, np.nan)
-        return Placed(nan, nan.copy(), nan.copy(), np.zeros(t_s.shape, bool))
+        return TrackAt(nan, nan, nan, nan, nan, nan, nan, np.zeros(t_s.shape, bool))
     k = np.clip(np.searchsorted(tt, t_s, side="right") - 1, 0, n - 2)
     k1 = k + 1
     dt = tt[k1] - tt[k]
@@ -309,191 +338,287 @@ def georeference(
     dh = track.heading_rad[k1] - h0
     dh -= 2 * np.pi * np.round(dh / (2 * np.pi))
     hdg = h0 + u * dh
-    c, s = np.cos(hdg), np.sin(hdg)
+    w0 = 1.0 - u
+    P = track.P_xy
+    out = TrackAt(
+        px,
+        py,
+        hdg,
+        w0 * P[k, 0, 0] + u * P[k1, 0, 0],
+        w0 * P[k, 0, 1] + u * P[k1, 0, 1],
+        w0 * P[k, 1, 1] + u * P[k1, 1, 1],
+        w0 * track.var_heading[k] + u * track.var_heading[k1],
+        inside,
+    )
+    for a in out[:-1]:
+        a[~inside] = np.nan
+    return out
+
+
+def _sigma_h(across: np.ndarray, c: np.ndarray, s: np.ndarray, at: TrackAt) -> np.ndarray:
+    """The larger axis (1σ, m) of a sounding's horizontal covariance: the position's, plus a
+    heading error δθ moving the offset ``across`` by ``across·δθ`` along ``(cos θ, sin θ)``."""
+    sw = across * across * at.var_heading
+    a = at.pxx + sw * c * c
+    b = at.pxy + sw * c * s
+    d = at.pyy + sw * s * s
+    return np.sqrt(np.maximum(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
+
+
+class Placed(NamedTuple):
+    """Soundings re-georeferenced (local ENU, m); ``inside`` False where the track does not cover
+    the sounding's time (those rows are NaN)."""
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    sigma_h_m: np.ndarray
+    inside: np.ndarray
+
+
+def georeference(
+    t_s: np.ndarray, range_m: np.ndarray, angle_rad: np.ndarray, track: Track
+) -> Placed:
+    """Place soundings (times on the vessel's clock, s) with a smoothed track, vectorised: the
+    pose of :func:`track_at` plus the across-track offset ``range·sin(angle)`` to starboard
+    (right of the heading: ``(sin θ, −cos θ)`` for ENU yaw θ), as the boat's gridder places them
+    (:func:`simulator.vehicle.soundings.georeference`)."""
+    at = track_at(t_s, track)
+    c, s = np.cos(at.heading_rad), np.sin(at.heading_rad)
     across = np.asarray(range_m, dtype=float) * np.sin(np.asarray(angle_rad, dtype=float))
-    x = px + across * s
-    y = py - across * c
-    w0, w1 = 1.0 - u, u
-    a = w0 * track.P_xy[k, 0, 0] + w1 * track.P_xy[k1, 0, 0]
-    b = w0 * track.P_xy[k, 0, 1] + w1 * track.P_xy[k1, 0, 1]
-    d = w0 * track.P_xy[k, 1, 1] + w1 * track.P_xy[k1, 1, 1]
-    # a heading error δθ moves the offset by across·δθ along (cos θ, sin θ)
-    sw = across * across * (w0 * track.var_heading[k] + w1 * track.var_heading[k1])
-    a = a + sw * c * c
-    b = b + sw * c * s
-    d = d + sw * s * s
-    half = 0.5 * (a + d)
-    sigma = np.sqrt(np.maximum(half + np.sqrt(0.25 * (a - d) ** 2 + b * b), 0.0))
-    x[~inside] = np.nan
-    y[~inside] = np.nan
-    sigma[~inside] = np.nan
-    return Placed(x, y, sigma, inside)
+    return Placed(at.x_m + across * s, at.y_m - across * c, _sigma_h(across, c, s, at), at.inside)
+
+
+class Regeo(NamedTuple):
+    """A log's records re-georeferenced (:func:`regeoreference`).
+
+    ``records`` (:data:`SOUNDING_DTYPE`) are those the track covers, in time order, their
+    ``x_m``, ``y_m``, ``heading_rad`` the smoothed track's at the ping's time; per record, where
+    the sounding lands (``x_m``, ``y_m``, local ENU m), its horizontal 1σ (m) and how far that is
+    from where the boat put it (``dx_m``, ``dy_m``: smoothed minus own)."""
+
+    records: np.ndarray
+    x_m: np.ndarray
+    y_m: np.ndarray
+    sigma_h_m: np.ndarray
+    dx_m: np.ndarray
+    dy_m: np.ndarray
 
 
 def own_positions(records: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Where the boat itself put its soundings: its position plus the across-track offset along
     its own heading (local ENU, m)."""
-    across = records["range_m"].astype(float) * np.sin(records["angle_rad"].astype(float))
-    h = records["heading_rad"].astype(float)
-    return (
-        records["x_m"] + across * np.sin(h),
-        records["y_m"] - across * np.cos(h),
+    x, y, _ = boatlog.georeference(
+        records["range_m"], records["angle_rad"], records["x_m"], records["y_m"],
+        records["heading_rad"],
+    )  # fmt: skip
+    return x, y
+
+
+def regeoreference(records: np.ndarray, track: Track) -> Regeo:
+    """``records`` with the boat's pose replaced by ``track``'s (see :class:`Regeo`).
+
+    The pose is computed once a ping (records of one ``t_ms``) and repeated over its beams; a log
+    out of time order is sorted first (stably: the beams keep their order).
+    """
+    t_ms = np.asarray(records["t_ms"])
+    if t_ms.size > 1 and bool(np.any(t_ms[1:] < t_ms[:-1])):
+        records = records[np.argsort(t_ms, kind="stable")]
+        t_ms = np.asarray(records["t_ms"])
+    n = t_ms.size
+    start = (
+        np.flatnonzero(np.concatenate(([True], t_ms[1:] != t_ms[:-1])))
+        if n
+        else np.empty(0, np.int64)
     )
+    count = np.diff(np.append(start, n))
+    at = track_at(t_ms[start] * 1e-3, track)
+    keep = at.inside
+    if keep.all():
+        out = np.array(records)
+    else:
+        out = records[np.repeat(keep, count)]
+        count = count[keep]
+        at = TrackAt(*(a[keep] for a in at))
+    ox, oy = own_positions(out)
+    hdg = at.heading_rad
+    c, s = np.repeat(np.cos(hdg), count), np.repeat(np.sin(hdg), count)
+    px, py = np.repeat(at.x_m, count), np.repeat(at.y_m, count)
+    out["x_m"] = px
+    out["y_m"] = py
+    hr = np.repeat(hdg, count)
+    out["heading_rad"] = hr
+    across = out["range_m"].astype(float) * np.sin(out["angle_rad"].astype(float))
+    x = px + across * s
+    y = py - across * c
+    pxx, pxy, pyy, vh = (np.repeat(a, count) for a in (at.pxx, at.pxy, at.pyy, at.var_heading))
+    per = TrackAt(px, py, hr, pxx, pxy, pyy, vh, np.ones(out.size, bool))
+    return Regeo(out, x, y, _sigma_h(across, c, s, per), x - ox, y - oy)
 
 
-def vertical_sigma_m(log: RecoveredLog) -> np.ndarray:
-    """Each sounding's vertical 1σ, m: the sounder's data sheet as the boat's sonar states it
-    (:meth:`simulator.sonar.SonarSpec.sigma_m`, ``(a + b·depth) / cos(angle)``), ``a``, ``b``
-    from the log's ``sonar`` metadata."""
-    try:
-        spec = SonarSpec(
-            sigma_a_m=float(log.sonar.get("sigma_a_m", DEFAULT_SIGMA_A_M)),
-            sigma_b=float(log.sonar.get("sigma_b", DEFAULT_SIGMA_B)),
-        )
-    except (SimulatorParameterError, TypeError, ValueError) as exc:
-        raise MergeError(f"{log.path}: the sonar's noise model: {exc}") from None
-    return spec.sigma_m(log.records["depth_m"], log.records["angle_rad"])
+# ---------------------------------------------------------------------------------- gridding
+class GriddedLog(NamedTuple):
+    """One log's cell summaries as arrays (the fields of :class:`CellSummary`, units as there)
+    and ``hsigma_m``, the RMS horizontal 1σ (m) of the log's soundings in each cell; ``counts``
+    the gridder's: ``soundings`` taken in, ``gridded`` (accepted), ``rejected_fliers`` (across
+    the swath and in the cell), ``off_lattice``, ``cells`` (summaries), ``forced`` (closed early
+    by the open-cell cap)."""
 
-
-# ------------------------------------------------------------------------------------ the grid
-class GridArrays(NamedTuple):
-    """A grid on the survey lattice: cell ``(i0 + col, j0 + row)`` at ``[row, col]``, row 0 the
-    southernmost. Depth and u95 m (NaN where no hit), hits a count."""
-
-    i0: int
-    j0: int
-    cell_m: float
+    i: np.ndarray
+    j: np.ndarray
     depth_m: np.ndarray
-    u95_m: np.ndarray
+    sigma_m: np.ndarray
     hits: np.ndarray
     min_m: np.ndarray
     max_m: np.ndarray
+    hsigma_m: np.ndarray
+    counts: dict[str, int]
 
 
-def grid_soundings(
-    x_m: np.ndarray, y_m: np.ndarray, depth_m: np.ndarray, sigma_m: np.ndarray, cell_m: float
-) -> GridArrays:
-    """Grid soundings (local ENU m, depth m positive down, vertical 1σ m) into cells of
-    ``cell_m`` on the survey lattice (:func:`dialect.soundings.cell_of`).
+def sonar_spec(log: RecoveredLog) -> SonarSpec:
+    """The log's sounder as its metadata states it (``sonar``: :meth:`SonarSpec.to_json`'s
+    fields; the defaults where one is missing); :class:`MergeError` naming the file if it is not
+    a valid spec."""
+    fields = {k: v for k, v in log.sonar.items() if k in _SPEC_FIELDS}
+    try:
+        return SonarSpec(**fields)
+    except (SimulatorParameterError, TypeError, ValueError) as exc:
+        raise MergeError(f"{log.path}: the sonar's metadata: {exc}") from None
 
-    Per cell: the inverse-variance mean depth; its 1σ the larger of the formal one
-    (``1/√Σw``) and the weighted spread over √hits; u95 = 1.96 σ. Non-finite rows are ignored.
-    """
-    x_m, y_m = np.asarray(x_m, float), np.asarray(y_m, float)
-    depth_m, sigma_m = np.asarray(depth_m, float), np.asarray(sigma_m, float)
-    ok = np.isfinite(x_m) & np.isfinite(y_m) & np.isfinite(depth_m) & (sigma_m > 0)
-    x_m, y_m, depth_m, sigma_m = x_m[ok], y_m[ok], depth_m[ok], sigma_m[ok]
-    if not x_m.size:
-        raise MergeError("no sounding to grid")
-    i = np.floor(x_m / cell_m).astype(np.int64)
-    j = np.floor(y_m / cell_m).astype(np.int64)
-    i0, j0 = int(i.min()), int(j.min())
-    nx, ny = int(i.max()) - i0 + 1, int(j.max()) - j0 + 1
-    if nx * ny > MAX_CELLS:
-        raise MergeError(
-            f"the soundings span {nx} × {ny} cells of {cell_m} m (more than {MAX_CELLS}): "
-            "a stray position?"
-        )
-    flat = (j - j0) * nx + (i - i0)
-    size = nx * ny
-    w = 1.0 / (sigma_m * sigma_m)
-    hits = np.bincount(flat, minlength=size)
-    sw = np.bincount(flat, w, size)
-    swd = np.bincount(flat, w * depth_m, size)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = swd / sw
-        res = depth_m - mean[flat]
-        spread2 = np.bincount(flat, w * res * res, size) / sw  # weighted variance
-        sigma = np.maximum(np.sqrt(1.0 / sw), np.sqrt(spread2 / np.maximum(hits, 1)))
-    lo = np.full(size, np.inf)
-    hi = np.full(size, -np.inf)
-    np.minimum.at(lo, flat, depth_m)
-    np.maximum.at(hi, flat, depth_m)
-    empty = hits == 0
-    for arr in (mean, sigma, lo, hi):
-        arr[empty] = np.nan
-    shape = (ny, nx)
-    return GridArrays(
-        i0,
-        j0,
-        float(cell_m),
-        mean.reshape(shape),
-        (1.96 * sigma).reshape(shape),
-        hits.reshape(shape),
-        lo.reshape(shape),
-        hi.reshape(shape),
+
+def _cell_hsigma(i: np.ndarray, j: np.ndarray, regeo: Regeo, cell_m: float) -> np.ndarray:
+    """The RMS horizontal σ (m) of ``regeo``'s soundings in each cell ``(i, j)``; the log's RMS
+    for a cell none of them lands in by the placed positions (the gridder moves a sounding a
+    little along its beam)."""
+    s2 = regeo.sigma_h_m * regeo.sigma_h_m
+    overall = float(np.sqrt(np.mean(s2))) if s2.size else 0.0
+    ci = np.floor(regeo.x_m / cell_m).astype(np.int64)
+    cj = np.floor(regeo.y_m / cell_m).astype(np.int64)
+    if not ci.size or not i.size:
+        return np.full(i.shape, overall)
+    i0, j0 = int(ci.min()), int(cj.min())
+    nx, ny = int(ci.max()) - i0 + 1, int(cj.max()) - j0 + 1
+    if nx * ny <= 4 * MAX_AREA_CELLS:
+        size = nx * ny
+        flat = (cj - j0) * nx + (ci - i0)
+        n = np.bincount(flat, minlength=size)
+        sums = np.bincount(flat, s2, size)
+        on = (i >= i0) & (i < i0 + nx) & (j >= j0) & (j < j0 + ny)
+        q = np.where(on, (j - j0) * nx + (i - i0), 0)
+        got = on & (n[q] > 0)
+        rms = np.sqrt(sums[q] / np.maximum(n[q], 1))
+    else:  # a stray position spans the bounding box: the sparse way
+        key = ci * (1 << 32) + cj
+        uniq, inv = np.unique(key, return_inverse=True)
+        n = np.bincount(inv)
+        sums = np.bincount(inv, s2)
+        q = np.clip(np.searchsorted(uniq, i * (1 << 32) + j), 0, uniq.size - 1)
+        got = uniq[q] == i * (1 << 32) + j
+        rms = np.sqrt(sums[q] / n[q])
+    return np.where(got, rms, overall)
+
+
+def grid_log(
+    regeo: Regeo, spec: SonarSpec, cell_m: float = DEFAULT_CELL_M, chunk_s: float = CHUNK_S
+) -> GriddedLog:
+    """Grid a log's re-georeferenced records with the boat's gridder (:class:`OnboardGrid`, its
+    settings, ``spec``'s noise model): ``chunk_s`` of pings at a time in time order, polled on
+    the log's clock after each, flushed at the end."""
+    grid = OnboardGrid(cell_m, sigma_model=spec.sigma_m)
+    rec = regeo.records
+    cells: list[CellSummary] = []
+    if rec.size:
+        t = np.asarray(rec["t_ms"], dtype=np.int64)
+        step = max(int(round(chunk_s * 1000)), 1)
+        edges = np.arange(int(t[0]) + step, int(t[-1]) + 1, step)
+        cuts = np.searchsorted(t, edges, side="left")  # a ping's records share t: whole pings
+        lo = 0
+        for hi in [*np.unique(cuts).tolist(), t.size]:
+            if hi <= lo:
+                continue
+            grid.add(rec[lo:hi])
+            cells.extend(grid.poll(int(t[hi - 1])))
+            lo = hi
+    cells.extend(grid.flush())
+    a = np.array([_SUMMARY(c) for c in cells], dtype=float).reshape(-1, 7)
+    i, j = a[:, 0].astype(np.int64), a[:, 1].astype(np.int64)
+    counts = {
+        "soundings": grid.soundings,
+        "gridded": grid.accepted,
+        "rejected_fliers": grid.rejected,
+        "off_lattice": grid.off_lattice,
+        "cells": len(cells),
+        "forced": grid.forced,
+    }
+    return GriddedLog(
+        i,
+        j,
+        a[:, 2],
+        a[:, 3],
+        a[:, 4].astype(np.int64),
+        a[:, 5],
+        a[:, 6],
+        _cell_hsigma(i, j, regeo, cell_m),
+        counts,
     )
 
 
-# ------------------------------------------------------------------------------------- files
-def local_proj(origin: tuple[float, float, float]) -> str:
-    """The PROJ string of the fleet's local ENU tangent plane (orthographic at the origin)."""
-    return f"+proj=ortho +lat_0={origin[0]!r} +lon_0={origin[1]!r} +ellps=WGS84 +units=m"
+def final_grid(
+    logs: Sequence[GriddedLog],
+    cell_m: float = DEFAULT_CELL_M,
+    order: str = DEFAULT_ORDER,
+    area: Region | None = None,
+) -> LiveGrid:
+    """Every log's summaries merged in one :class:`LiveGrid` over ``area`` (local ENU, m), or the
+    bounding box of the cells when None; :class:`MergeError` when there is no cell, or the area
+    (or the box: a stray position) is larger than the grid holds."""
+    if not any(g.i.size for g in logs):
+        raise MergeError("no sounding to grid (no cell summary from any log)")
+    if area is None:
+        from shapely.geometry import box
 
-
-def local_crs(origin: tuple[float, float, float]) -> Any:
-    """:func:`local_proj` as a pyproj CRS."""
-    from pyproj import CRS
-
-    return CRS.from_proj4(local_proj(origin))
-
-
-def write_geotiff(path: str | Path, grid: GridArrays, origin: tuple[float, float, float]) -> None:
-    """``bathymetry.tif``: float32 bands depth (m, positive down), u95 (m), hits; north up; the
-    CRS :func:`local_crs`; NaN where no data."""
-    import rasterio
-    from affine import Affine
-    from rasterio.crs import CRS as RioCRS
-
-    c = grid.cell_m
-    ny, nx = grid.depth_m.shape
-    transform = Affine(c, 0.0, grid.i0 * c, 0.0, -c, (grid.j0 + ny) * c)  # west, north; north up
-    bands = [grid.depth_m, grid.u95_m, grid.hits.astype(np.float32)]
-    with rasterio.open(
-        path,
-        "w",
-        driver="GTiff",
-        width=nx,
-        height=ny,
-        count=3,
-        dtype="float32",
-        crs=RioCRS.from_wkt(local_crs(origin).to_wkt()),
-        transform=transform,
-        nodata=np.nan,
-        compress="deflate",
-    ) as dst:
-        for b, (arr, name, unit) in enumerate(
-            zip(bands, ("depth", "u95", "hits"), ("m", "m", "1")), start=1
-        ):
-            dst.write(np.flipud(arr).astype(np.float32), b)  # row 0 north
-            dst.set_band_description(b, name)
-            dst.update_tags(b, units=unit)
-        dst.update_tags(
-            positive="down", datum="water surface at the transducer's time (no tide reduction)"
+        i = np.concatenate([g.i for g in logs])
+        j = np.concatenate([g.j for g in logs])
+        c = cell_m
+        area = box(
+            int(i.min()) * c, int(j.min()) * c, (int(i.max()) + 1) * c, (int(j.max()) + 1) * c
         )
+        where = "the cells' bounding box"
+    else:
+        where = "the survey's area"
+    try:
+        grid = LiveGrid(cell_m, order, area)
+    except GridError as exc:
+        raise MergeError(f"{where}: {exc}") from None
+    for g in logs:
+        grid.merge_arrays(g.i, g.j, g.depth_m, g.sigma_m, g.hits, g.min_m, g.max_m, g.hsigma_m)
+    return grid
 
 
+# ------------------------------------------------------------------------------------- files
 def compare_live(
-    grid: GridArrays, origin: tuple[float, float, float], live: str | Path, worst: int = 20
+    layers: GridLayers, origin: GeoOrigin, live: str | Path, worst: int = 20
 ) -> dict[str, Any]:
     """Where the final grid disagrees with a live grid GeoTIFF (band 1 depth, band 2 u95 if
-    present): the RMS and mean difference (final - live, m) over the cells both have, and the
-    cells whose difference is beyond twice their combined u95 (the ``worst`` largest listed)."""
+    present, any CRS it states): the RMS and mean difference (final - live, m) over the cells
+    both have, and the cells whose difference is beyond twice their combined u95 (the ``worst``
+    largest listed)."""
     import rasterio
     import rasterio.errors
     import rasterio.transform
     from pyproj import CRS, Transformer
 
-    c = grid.cell_m
-    rows, cols = np.nonzero(grid.hits > 0)
-    xc = (grid.i0 + cols + 0.5) * c
-    yc = (grid.j0 + rows + 0.5) * c
+    from .exports import local_crs_wkt
+
+    c = layers.cell_m
+    rows, cols = np.nonzero(layers.hits > 0)
+    xc = (layers.i0 + cols + 0.5) * c
+    yc = (layers.j0 + rows + 0.5) * c
     try:
         with rasterio.open(live) as src:
             if src.crs is None:
                 raise MergeError(f"{live}: the live grid states no CRS")
             theirs = CRS.from_wkt(src.crs.to_wkt())
-            ours = local_crs(origin)
+            ours = CRS.from_wkt(local_crs_wkt(origin))
             if theirs != ours:
                 to = Transformer.from_crs(ours, theirs, always_xy=True)
                 xl, yl = to.transform(xc, yc)
@@ -513,8 +638,8 @@ def compare_live(
     lu[on] = u95[r[on], q[on]]
     if nod is not None and np.isfinite(nod):
         ld[ld == nod] = np.nan
-    fd = grid.depth_m[rows, cols]
-    fu = grid.u95_m[rows, cols]
+    fd = layers.depth_m[rows, cols]
+    fu = layers.u95_m[rows, cols]
     both = np.isfinite(ld) & np.isfinite(fd)
     diff = fd - ld
     comb = np.sqrt(fu**2 + np.where(np.isfinite(lu), lu, 0.0) ** 2)
@@ -529,8 +654,8 @@ def compare_live(
         "beyond_2x_u95": int(beyond.sum()),
         "worst": [
             {
-                "i": int(grid.i0 + cols[k]),
-                "j": int(grid.j0 + rows[k]),
+                "i": int(layers.i0 + cols[k]),
+                "j": int(layers.j0 + rows[k]),
                 "final_m": round(float(fd[k]), 3),
                 "live_m": round(float(ld[k]), 3),
                 "diff_m": round(float(diff[k]), 3),
@@ -554,6 +679,43 @@ def _stats(a: np.ndarray) -> dict[str, float | None]:
     }
 
 
+def _grid_figures(grid: LiveGrid, tif: Path, nc: Path, area_from: str) -> dict[str, Any]:
+    lay = grid.layers()
+    have = lay.hits > 0
+    least = grid.least_depth()
+    unflagged = have & (lay.flag == 0)
+    return {
+        "file": str(tif),
+        "netcdf": str(nc),
+        "order": grid.order.name,
+        "area": area_from,
+        "i0": lay.i0,
+        "j0": lay.j0,
+        "shape": list(lay.depth_m.shape),
+        "area_cells": grid.area_cells,
+        "cells": int(have.sum()),
+        "soundings": int(lay.hits.sum()),
+        "compliant": grid.compliant,
+        "compliant_share": round(grid.compliant_share(), 4),
+        "flagged": {
+            "flier": int((lay.flag == FLAG_FLIER).sum()),
+            "inconsistent": int((lay.flag == FLAG_INCONSISTENT).sum()),
+        },
+        "summaries": {k: int(v) for k, v in grid.stats.items()},
+        "depth_m": {
+            "min": round(float(np.nanmin(lay.depth_m)), 3) if have.any() else None,
+            "max": round(float(np.nanmax(lay.depth_m)), 3) if have.any() else None,
+        },
+        "u95_m": _stats(lay.u95_m[have]),
+        "thu95_m": _stats(lay.thu95_m[have]),
+        "least_depth_m": round(least[0], 3) if least else None,
+        "least_depth_xy_m": [round(v, 1) for v in least[1]] if least else None,
+        "shallowest_sounding_m": (
+            round(float(np.min(lay.min_m[unflagged])), 3) if unflagged.any() else None
+        ),
+    }
+
+
 def merge(
     logs: Iterable[str | Path],
     tlog: str | Path,
@@ -564,14 +726,17 @@ def merge(
     live: str | Path | None = None,
     gcs_origin: tuple[float, float] | None = None,
     surveys: Sequence[str] = (),
+    area: Region | None = None,
+    order: str = DEFAULT_ORDER,
 ) -> dict[str, Any]:
-    """The final grid from ``logs`` re-georeferenced with ``tlog``'s smoothed track; writes
-    ``out/bathymetry.tif`` and ``out/merge.json`` and returns the figures.
+    """The final grid from ``logs`` re-georeferenced with ``tlog``'s smoothed track, over
+    ``area`` (local ENU, m; None: the cells' bounding box) judged to S-44 ``order``; writes
+    ``out/bathymetry.tif``, ``out/bathymetry.nc`` and ``out/merge.json`` and returns the figures.
 
     Every log must share one origin (and ``gcs_origin``, the state DB's, when given), and every
     log must have soundings inside its vessel's track; else :class:`MergeError` naming the file.
     """
-    if not cell_m > 0:
+    if not (math.isfinite(cell_m) and cell_m > 0):
         raise MergeError(f"cell size {cell_m!r} m: must be positive")
     read = [read_sounding_log(p) for p in logs]
     if not read:
@@ -589,10 +754,11 @@ def merge(
         raise MergeError(
             f"{read[0].path}: origin {origin[:2]} is not the GCS's {tuple(gcs_origin)} (state DB)"
         )
+    specs = [sonar_spec(log) for log in read]
     tracks = tracks_from_tlog(tlog, config)
-    xs, ys, ds, ss = [], [], [], []
-    per_log = []
-    for log in read:
+    gridded: list[GriddedLog] = []
+    per_log: list[dict[str, Any]] = []
+    for log, spec in zip(read, specs):
         track = tracks.get(log.sysid)  # a single-network replay: the vessel id is the sysid
         if track is None:
             raise MergeError(
@@ -600,21 +766,16 @@ def merge(
                 f"(vessels there: {sorted(tracks) or 'none'})"
             )
         rec = log.records
-        placed = georeference(rec["t_ms"] * 1e-3, rec["range_m"], rec["angle_rad"], track)
-        n_in = int(placed.inside.sum())
+        regeo = regeoreference(rec, track)
+        n_in = regeo.records.size
         if rec.size and not n_in:
             raise MergeError(
                 f"{log.path}: its {rec.size} soundings (t {rec['t_ms'].min() / 1e3:.3f}–"
                 f"{rec['t_ms'].max() / 1e3:.3f} s) are outside vessel {log.sysid}'s fused track "
                 f"in {tlog} ({track.t_s[0]:.3f}–{track.t_s[-1]:.3f} s)"
             )
-        ox, oy = own_positions(rec)
-        shift = np.hypot(placed.x_m - ox, placed.y_m - oy)
-        sig = vertical_sigma_m(log)
-        xs.append(placed.x_m[placed.inside])
-        ys.append(placed.y_m[placed.inside])
-        ds.append(rec["depth_m"][placed.inside].astype(float))
-        ss.append(sig[placed.inside])
+        g = grid_log(regeo, spec, cell_m)
+        gridded.append(g)
         dfx = track.x_m - track.filtered_xy[:, 0]
         dfy = track.y_m - track.filtered_xy[:, 1]
         per_log.append(
@@ -625,12 +786,15 @@ def merge(
                 "cut_bytes": log.cut_bytes,
                 "placed": n_in,
                 "outside_track": int(rec.size - n_in),
-                "shift_m": _stats(shift),
+                **{k: g.counts[k] for k in ("gridded", "rejected_fliers", "off_lattice")},
+                "cells": g.counts["cells"],
+                "cells_closed_by_cap": g.counts["forced"],
+                "shift_m": _stats(np.hypot(regeo.dx_m, regeo.dy_m)),
                 "mean_shift_xy_m": [
-                    round(float(np.nanmean(placed.x_m - ox)), 4) if n_in else None,
-                    round(float(np.nanmean(placed.y_m - oy)), 4) if n_in else None,
+                    round(float(np.mean(regeo.dx_m)), 4) if n_in else None,
+                    round(float(np.mean(regeo.dy_m)), 4) if n_in else None,
                 ],
-                "horizontal_sigma_m": _stats(placed.sigma_h_m),
+                "horizontal_sigma_m": _stats(regeo.sigma_h_m),
                 "track": {
                     "states": int(track.t_s.size),
                     "intervals": int(track.segment.max()) + 1,
@@ -639,60 +803,61 @@ def merge(
                 },
             }
         )
-    grid = grid_soundings(
-        np.concatenate(xs), np.concatenate(ys), np.concatenate(ds), np.concatenate(ss), cell_m
-    )
+    grid = final_grid(gridded, cell_m, order, area)
+    from .exports import local_crs_wkt, write_geotiff, write_netcdf
+
+    geo = GeoOrigin(*origin)
     outdir = Path(out)
-    outdir.mkdir(parents=True, exist_ok=True)
-    tif = outdir / "bathymetry.tif"
-    write_geotiff(tif, grid, origin)
-    have = grid.hits > 0
+    tif, nc = outdir / "bathymetry.tif", outdir / "bathymetry.nc"
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+        write_geotiff(grid, geo, tif)
+        write_netcdf(grid, geo, nc)
+    except (ExportError, OSError) as exc:
+        raise MergeError(f"{outdir}: cannot write the final grid ({exc})") from None
     figures: dict[str, Any] = {
-        "schema": "oceano.survey.merge/1",
+        "schema": "oceano.survey.merge/2",
         "tlog": str(tlog),
         "origin": {"lat_deg": origin[0], "lon_deg": origin[1], "alt_m": origin[2]},
-        "crs": local_proj(origin),
+        "crs": local_crs_wkt(geo),
         "cell_m": cell_m,
         "surveys": list(surveys),
-        "grid": {
-            "file": str(tif),
-            "i0": grid.i0,
-            "j0": grid.j0,
-            "shape": list(grid.depth_m.shape),
-            "cells": int(have.sum()),
-            "soundings": int(grid.hits.sum()),
-            "depth_m": {
-                "min": round(float(np.nanmin(grid.depth_m)), 3),
-                "max": round(float(np.nanmax(grid.depth_m)), 3),
-            },
-            "u95_m": _stats(grid.u95_m[have]),
-            "least_depth_m": round(float(np.nanmin(grid.min_m)), 3),
+        "soundings": {
+            k: sum(int(p[k]) for p in per_log)
+            for k in ("soundings", "placed", "gridded", "rejected_fliers", "cells")
         },
+        "grid": _grid_figures(
+            grid, tif, nc, "survey" if area is not None else "bounding box of the cells"
+        ),
         "logs": per_log,
     }
     if live is not None:
-        figures["live"] = compare_live(grid, origin, live)
+        figures["live"] = compare_live(grid.layers(), geo, live)
     (outdir / "merge.json").write_text(json.dumps(figures, indent=1))
     return figures
 
 
 __all__ = [
+    "CHUNK_S",
+    "DEFAULT_ORDER",
     "MAGIC",
     "SOUNDING_DTYPE",
-    "GridArrays",
+    "GriddedLog",
     "MergeError",
     "Placed",
     "RecoveredLog",
+    "Regeo",
     "Track",
+    "TrackAt",
     "compare_live",
+    "final_grid",
     "georeference",
-    "grid_soundings",
-    "local_crs",
-    "local_proj",
+    "grid_log",
     "merge",
     "own_positions",
     "read_sounding_log",
+    "regeoreference",
+    "sonar_spec",
+    "track_at",
     "tracks_from_tlog",
-    "vertical_sigma_m",
-    "write_geotiff",
 ]

@@ -1,4 +1,5 @@
-"""The merge after recovery: the sounding log reader, re-georeferencing, the grid, the track."""
+"""The merge after recovery: the sounding log reader, re-georeferencing, the boat's gridder on the
+smoothed track, the live grid's merge of the boats, the files, the track."""
 
 from __future__ import annotations
 
@@ -9,22 +10,40 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rasterio
+import xarray as xr
+from pyproj import CRS
+from shapely.geometry import box
 
+from gcs.survey import LiveGrid
+from gcs.survey.exports import local_crs_wkt
 from gcs.survey.merge import (
     MergeError,
     Track,
     georeference,
-    grid_soundings,
+    grid_log,
     merge,
     own_positions,
     read_sounding_log,
+    regeoreference,
+    track_at,
     tracks_from_tlog,
 )
 from planner.geodesy import GeoOrigin
 from simulator.seabed import limfjord_seabed
 from simulator.sonar import Sonar, SonarSpec
+from simulator.vehicle import soundings as boatlog
 from simulator.vehicle.soundings import MAGIC, SOUNDING_DTYPE, SoundingLog, ping_records
-from tests.survey.synthetic import ORIGIN, T0_MS, soundings, truth, write_log, write_tlog
+from tests.survey.synthetic import (
+    ORIGIN,
+    T0_MS,
+    soundings,
+    truth,
+    write_log,
+    write_sonar_log,
+    write_tlog,
+)
+
+GEO = GeoOrigin(ORIGIN["lat_deg"], ORIGIN["lon_deg"])
 
 
 def _line_track(heading_rad: float, t_s=None, x0=100.0, y0=50.0, speed=2.0, sigma=0.1) -> Track:
@@ -137,22 +156,94 @@ def test_soundings_outside_the_track_or_across_an_interval_are_not_placed() -> N
     assert np.isnan(placed.x_m[[0, 2, 5]]).all()
 
 
-def test_grid_soundings_weights_by_variance_and_counts_hits() -> None:
-    # cell (0, 0): 10.0 ± 0.1 and 10.3 ± 0.2 -> weights 100 and 25 -> 10.06; cell (3, -1): one
-    x = np.array([1.0, 4.9, 15.2, np.nan])
-    y = np.array([0.5, 4.0, -0.1, 0.0])
-    d = np.array([10.0, 10.3, 7.0, 9.0])
-    s = np.array([0.1, 0.2, 0.05, 0.1])
-    g = grid_soundings(x, y, d, s, 5.0)
-    assert (g.i0, g.j0) == (0, -1)
-    assert g.depth_m.shape == (2, 4)
-    assert g.hits.tolist() == [[0, 0, 0, 1], [2, 0, 0, 0]]
-    assert g.depth_m[1, 0] == pytest.approx(10.06)
-    # σ: the formal 1/√125 = 0.0894 against the weighted spread over √2: √(0.0144) / √2 = 0.0849
-    assert g.u95_m[1, 0] == pytest.approx(1.96 / math.sqrt(125.0))
-    assert g.depth_m[0, 3] == 7.0 and g.u95_m[0, 3] == pytest.approx(1.96 * 0.05)
-    assert (g.min_m[1, 0], g.max_m[1, 0]) == (10.0, 10.3)
-    assert np.isnan(g.depth_m[0, 0])
+def _truth_track(t_s: np.ndarray, y0_m: float = 0.0) -> Track:
+    """:func:`truth`'s line as a noise-free smoothed track on the boat's clock (σ 0.1 m)."""
+    x, y, vx, vy, h = truth(t_s, y0_m)
+    n = t_s.size
+    return Track(
+        t_s + T0_MS * 1e-3,
+        x,
+        y,
+        vx,
+        vy,
+        np.full(n, h),
+        np.tile(np.eye(2) * 0.01, (n, 1, 1)),
+        np.full(n, 1e-6),
+        np.zeros(n, np.int64),
+        np.zeros((n, 2)),
+    )
+
+
+def test_regeoreferenced_records_carry_the_smoothed_pose_the_gridder_places_them_by() -> None:
+    t = np.arange(0.0, 30.0, 0.1)
+    rec = soundings(t, offset_xy=(3.0, -2.0))
+    track = _truth_track(np.linspace(-1.0, 19.85, 140))  # covers the pings of 0..19.8 s
+    shuffled = rec.reshape(t.size, 9)[np.random.default_rng(3).permutation(t.size)].ravel()
+    regeo = regeoreference(shuffled, track)  # a log out of time order is sorted, beams kept
+    out = regeo.records
+    inside = rec["t_ms"] * 1e-3 <= track.t_s[-1]
+    assert out.size == int(inside.sum()) == 199 * 9
+    assert np.array_equal(out["t_ms"], rec["t_ms"][inside])
+    assert np.array_equal(out["beam"], rec["beam"][inside])
+    assert np.array_equal(out["range_m"], rec["range_m"][inside])
+    at = track_at(out["t_ms"] * 1e-3, track)
+    assert np.max(np.abs(out["x_m"] - at.x_m)) < 1e-4  # float32 storage at ~150 m
+    assert np.max(np.abs(out["heading_rad"] - at.heading_rad)) < 1e-6
+    # the boat's gridder places them (its own formula, from the records) where the merge does
+    gx, gy, gz = boatlog.georeference(
+        out["range_m"], out["angle_rad"], out["x_m"], out["y_m"], out["heading_rad"], 0.3
+    )
+    placed = georeference(out["t_ms"] * 1e-3, out["range_m"], out["angle_rad"], track)
+    assert np.max(np.abs(gx - placed.x_m)) < 1e-4 and np.max(np.abs(gy - placed.y_m)) < 1e-4
+    assert np.max(np.abs(gx - regeo.x_m)) < 1e-4 and np.max(np.abs(gz - out["depth_m"])) < 1e-5
+    # the boat was 3 m E, 2 m S off: the smoothed track moves every sounding back by that
+    assert np.max(np.abs(regeo.dx_m + 3.0)) < 1e-4 and np.max(np.abs(regeo.dy_m - 2.0)) < 1e-4
+    assert np.allclose(regeo.sigma_h_m, placed.sigma_h_m)
+
+
+class _Plane:
+    """A sloping seabed, m positive down: 6 % down to the east, 3 % to the north."""
+
+    def depth_m(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return 8.0 + 0.06 * (np.asarray(x) - 100.0) + 0.03 * np.asarray(y)
+
+
+def test_the_final_grid_is_the_plane_fit_at_the_cells_centre_not_the_cells_mean() -> None:
+    """A noise-free multibeam over a slope, gridded by :func:`grid_log`: each cell's depth is
+    the slope at its centre (the contract of dialect.soundings); the soundings' mean in the cell
+    is off by slope × the centroid's offset where the swath grazes the cell."""
+    seabed = _Plane()
+    quiet = SonarSpec(sigma_a_m=1e-6, sigma_b=0.0, flier_p=0.0, footprint_rad=0.0)
+    sonar, rng = Sonar(quiet), np.random.default_rng(0)
+    recs = []
+    for t in sonar.ping_times(0.0, 40.0):
+        x, y, _, _, h = truth(np.array([t]))
+        ping = sonar.ping(t, float(x[0]), float(y[0]), h, 0.0, seabed, rng)
+        recs.append(ping_records(T0_MS + round(t * 1e3), ping, x[0], y[0], h, quiet.draft_m))
+    regeo = regeoreference(np.concatenate(recs), _truth_track(np.arange(-1.0, 41.0, 0.2)))
+    g = grid_log(regeo, SonarSpec())  # gridded with the data sheet's noise model
+    assert g.counts["rejected_fliers"] == 0 and g.counts["gridded"] == regeo.records.size
+    cx, cy = (g.i + 0.5) * 5.0, (g.j + 0.5) * 5.0
+    well = (g.hits >= 20) & (g.sigma_m < 0.05)  # a grazed cell's slope is held by the prior
+    err = g.depth_m - seabed.depth_m(cx, cy)
+    # the same soundings' mean per cell, as the stand-in gridded them
+    ci = np.floor(regeo.x_m / 5.0).astype(int)
+    cj = np.floor(regeo.y_m / 5.0).astype(int)
+    key = {(a, b): k for k, (a, b) in enumerate(zip(g.i.tolist(), g.j.tolist()))}
+    flat = np.array([key.get(ij, -1) for ij in zip(ci.tolist(), cj.tolist())])
+    ok = flat >= 0
+    mean = np.bincount(flat[ok], regeo.records["depth_m"][ok], g.i.size) / np.maximum(
+        np.bincount(flat[ok], minlength=g.i.size), 1
+    )
+    mean_err = mean - seabed.depth_m(cx, cy)
+    # Measured: 132 of 143 cells well determined; the plane's max error 0.0034 m there (the
+    # weak slope prior's pull at a line's ends), the mean's 0.137 m (rms 0.028 m); |error| at
+    # most 0.60 σ over every cell.
+    assert well.sum() >= 120
+    assert np.max(np.abs(err[well])) < 0.006, np.max(np.abs(err[well]))
+    assert np.max(np.abs(mean_err[well])) > 0.1, np.max(np.abs(mean_err[well]))
+    # where the prior holds a grazed cell's slope, its σ says so
+    assert np.all(np.abs(err) < g.sigma_m), np.max(np.abs(err) / g.sigma_m)
 
 
 def test_reader_round_trips_the_boats_format_and_names_the_file_on_bad_input(
@@ -278,38 +369,126 @@ def test_merge_errors_name_the_file(tmp_path: Path) -> None:
         merge([a], empty, tmp_path / "out")
 
 
+def _read_tif(path: Path):
+    """Depth, u95, hits (0 where none) and the cells' centres of a grid GeoTIFF."""
+    with rasterio.open(path) as src:
+        depth, u95, hits = src.read(1), src.read(2), np.nan_to_num(src.read(3)).astype(int)
+        rows, cols = np.indices(depth.shape)
+        xs, ys = rasterio.transform.xy(src.transform, rows.ravel(), cols.ravel())
+    return depth, u95, hits, np.reshape(xs, depth.shape), np.reshape(ys, depth.shape)
+
+
 def test_a_boats_log_of_real_sonar_pings_merges_to_the_seabed(tmp_path: Path) -> None:
-    """End to end through the one format: the boat's sonar pings the bundled Limfjord seabed from
-    its true pose along the tlog's line, the boat logs the pings with its own pose (2 m E, 1 m S
-    off) through its own writer, and the merge puts them back on the fused track."""
-    seabed = limfjord_seabed(GeoOrigin(ORIGIN["lat_deg"], ORIGIN["lon_deg"]))
-    # no fliers: the merge's grid is a weighted mean with no flier test (the default 0.5 % moves
-    # a well-hit cell by up to 0.12 m, a cell of a few hits by metres)
-    spec = SonarSpec(flier_p=0.0)
-    sonar, rng = Sonar(spec), np.random.default_rng(1)
+    """End to end through the one format: the boat's sonar (its data sheet: 64 beams, 120°,
+    0.5 % fliers) pings the bundled Limfjord seabed from its true pose along the tlog's line, the
+    boat logs the pings with its own pose (2 m E, 1 m S off) through its own writer, and the
+    merge grids them with the boat's gridder on the fused track."""
+    seabed = limfjord_seabed(GEO)
     tlog = write_tlog(tmp_path / "run.tlog", (1,), seconds=60.0)
-    snd = tmp_path / "boat1.snd"
-    with snd.open("wb") as fh, SoundingLog(fh, sysid=1, origin=ORIGIN, spec=spec) as log:
-        for t in sonar.ping_times(2.0, 58.0):
-            x, y, _, _, h = truth(np.array([t]))
-            ping = sonar.ping(t, float(x[0]), float(y[0]), h, 0.0, seabed, rng)
-            t_ms = T0_MS + round(t * 1e3)
-            log.append(ping_records(t_ms, ping, x[0] + 2.0, y[0] - 1.0, h, spec.draft_m))
+    snd = write_sonar_log(tmp_path / "boat1.snd", seabed, 1, offset_xy=(2.0, -1.0))
     fig = merge([snd], tlog, tmp_path / "out")
     (b1,) = fig["logs"]
     assert b1["soundings"] == b1["placed"] == 560 * 64 and b1["cut_bytes"] == 0
     assert b1["mean_shift_xy_m"][0] == pytest.approx(-2.0, abs=0.1)
     assert b1["mean_shift_xy_m"][1] == pytest.approx(1.0, abs=0.1)
+    # ~0.5 % fliers drawn: the gridder's two stages reject about as many (166 measured; with
+    # fliers off it rejects none), and what it grids is what the grid holds
+    assert 0.0035 < b1["rejected_fliers"] / b1["soundings"] < 0.007, b1["rejected_fliers"]
+    assert b1["gridded"] + b1["rejected_fliers"] == b1["soundings"]
+    assert fig["grid"]["soundings"] == b1["gridded"] and fig["grid"]["cells"] == b1["cells"]
+    assert fig["grid"]["flagged"] == {"flier": 0, "inconsistent": 0}
+    assert fig["soundings"]["rejected_fliers"] == b1["rejected_fliers"]
+    # THU from the smoothed track: 2.45 × the RMS horizontal σ of a cell's soundings (measured
+    # 0.146 m rms against the log's 0.056 m: the outer beams' cells swing with the heading)
+    thu = fig["grid"]["thu95_m"]["rms"] / b1["horizontal_sigma_m"]["rms"]
+    assert 2.3 < thu < 3.0, thu
+    depth, u95, hits, xs, ys = _read_tif(tmp_path / "out" / "bathymetry.tif")
+    err_m = depth - seabed.depth_m(xs, ys)  # at the cells' centres
+    well = hits >= 20
+    e, z = err_m[well], err_m[well] / (u95[well] / 1.96)
+    # Measured (seeds 1-5 of the sonar): 140-141 well-hit cells, max 0.055-0.091 m, rms
+    # 0.008-0.014 m, mean within 0.002 m, |error| at most 1.83 u95, error / stated σ rms
+    # 1.02-1.13; every cell (1+ hits) within 0.18-0.25 m. The mean this replaced: 0.12 m on
+    # well-hit cells and 5.5 m on few-hit ones with these fliers, 2 u95 off on the slopes.
+    assert well.sum() >= 130
+    assert np.max(np.abs(e)) < 0.1, np.max(np.abs(e))
+    assert np.sqrt(np.mean(e**2)) < 0.016
+    assert abs(np.mean(e)) < 0.004
+    assert np.all(np.abs(e) < 2.0 * u95[well]), np.max(np.abs(e) / u95[well])
+    assert 0.85 < np.sqrt(np.mean(z**2)) < 1.25, np.sqrt(np.mean(z**2))
+    assert np.nanmax(np.abs(err_m[hits > 0])) < 0.3
+
+
+def test_two_boats_over_the_same_cells_combine_and_their_sigma_shrinks(tmp_path: Path) -> None:
+    """Two boats 10 m apart (their 34 m swaths overlap by 24 m), each log merged alone and both
+    together over one survey area: a cell both sounded holds both boats' soundings and a σ below
+    either boat's, about their inverse-variance combination."""
+    seabed = limfjord_seabed(GEO)
+    tlog = write_tlog(tmp_path / "run.tlog", (1, 2), seconds=60.0, spacing_m=10.0)
+    logs = [
+        write_sonar_log(tmp_path / f"b{k}.snd", seabed, k, spacing_m=10.0, seed=7) for k in (1, 2)
+    ]
+    area = box(60.0, -40.0, 260.0, 90.0)
+    both = merge(logs, tlog, tmp_path / "both", area=area)
+    alone = [merge([p], tlog, tmp_path / p.stem, area=area) for p in logs]
+    d12, u12, h12, xs, ys = _read_tif(tmp_path / "both" / "bathymetry.tif")
+    (d1, u1, h1, *_), (d2, u2, h2, *_) = (
+        _read_tif(tmp_path / p.stem / "bathymetry.tif") for p in logs
+    )
+    assert np.array_equal(h12, h1 + h2)  # one layout (the area's), every sounding kept
+    assert both["grid"]["soundings"] == sum(a["grid"]["soundings"] for a in alone)
+    # the live grid's combination of two summaries: inverse variance, inflated by how far apart
+    # they are in their σ (the consistency term), inconsistent beyond 3 σ
+    two = (h1 > 0) & (h2 > 0)
+    formal = 1.0 / np.sqrt(1.0 / u1[two] ** 2 + 1.0 / u2[two] ** 2)
+    z = 1.96 * np.abs(d1[two] - d2[two]) / np.sqrt(u1[two] ** 2 + u2[two] ** 2)  # σ = u95/1.96
+    assert np.allclose(u12[two], formal * np.maximum(1.0, z), rtol=2e-3)
+    assert both["grid"]["flagged"]["inconsistent"] == int((z > 3.0).sum())
+    shared = (h1 >= 20) & (h2 >= 20)
+    low = np.minimum(u1, u2)[shared]
+    t = seabed.depth_m(xs, ys)[shared]
+    rms = [float(np.sqrt(np.mean(a**2))) for a in (u1[shared], u2[shared], u12[shared])]
+    err = [float(np.sqrt(np.mean((d[shared] - t) ** 2))) for d in (d1, d2, d12)]
+    # Measured (seed 7): 95 cells both sounded 20+ times; u95 rms 0.016 and 0.025 m alone,
+    # 0.0023 m together; below the better boat's in 74 % of them (the rest: the two disagree
+    # within their σ, and the consistency term says so); 16 of like σ: median 0.80 of it; the
+    # depth error rms 0.0047 and 0.0070 m alone, 0.0011 m together; none inconsistent.
+    assert shared.sum() >= 80
+    assert rms[2] < 0.5 * min(rms[:2]), rms
+    assert np.mean(u12[shared] < low) > 0.6
+    like = np.maximum(u1, u2)[shared] < 1.5 * low
+    assert like.sum() >= 8 and np.median(u12[shared][like] / low[like]) < 0.9
+    assert err[2] < min(err[:2]), err
+    assert [log["sysid"] for log in both["logs"]] == [1, 2]
+
+
+def test_the_final_files_read_back_in_the_live_grids_layout(tmp_path: Path) -> None:
+    """``bathymetry.tif`` (rasterio) and ``bathymetry.nc`` (xarray) of the final grid: the live
+    grid's bands and variables, CRS and lattice over the survey's area, the same numbers."""
+    tlog = write_tlog(tmp_path / "run.tlog", (1,), seconds=30.0)
+    snd = write_log(tmp_path / "b1.snd", soundings(np.arange(2.0, 28.0, 0.1)))
+    area = box(50.0, -50.0, 250.0, 60.0)
+    fig = merge([snd], tlog, tmp_path / "out", area=area, order="special")
+    live = LiveGrid(5.0, "special", area).layers()  # an empty live grid over the same survey
+    g = fig["grid"]
+    assert g["order"] == "special" and g["area"] == "survey"
+    assert (g["i0"], g["j0"], tuple(g["shape"])) == (live.i0, live.j0, live.depth_m.shape)
+    assert g["area_cells"] == int(live.in_area.sum())
     with rasterio.open(tmp_path / "out" / "bathymetry.tif") as src:
-        depth, hits = src.read(1), src.read(3)
-        rows, cols = np.nonzero(hits >= 20)
-        xs, ys = rasterio.transform.xy(src.transform, rows, cols)
-    err_m = depth[rows, cols] - seabed.depth_m(np.asarray(xs), np.asarray(ys))
-    # Measured (seeds 1-3): 140 cells, max 0.021-0.027 m, rms 0.006 m, mean ~0. The rest is the
-    # grid's mean: the soundings' centroid sits ~0.9 m off a cell's centre on a ~1 % slope (with
-    # the true positions the error is the same). A draft counted twice would be 0.3 m, a mirrored
-    # swath or a misread record metres.
-    assert rows.size >= 130
-    assert np.max(np.abs(err_m)) < 0.04, np.max(np.abs(err_m))
-    assert np.sqrt(np.mean(err_m**2)) < 0.01
-    assert abs(np.mean(err_m)) < 0.005
+        assert src.count == 3 and src.descriptions == ("depth", "uncertainty", "hits")
+        assert CRS.from_wkt(src.crs.to_wkt()) == CRS.from_wkt(local_crs_wkt(GEO))
+        assert (src.height, src.width) == live.depth_m.shape
+        assert src.transform.c == live.i0 * 5.0 and src.res == (5.0, 5.0)
+        assert src.transform.f == (live.j0 + live.depth_m.shape[0]) * 5.0  # north edge, top row
+        depth, u95, hits = src.read(1), src.read(2), src.read(3)
+    with xr.open_dataset(tmp_path / "out" / "bathymetry.nc") as ds:
+        assert ds.attrs["Conventions"] == "CF-1.8"
+        assert ds["depth"].attrs["grid_mapping"] == "crs" and "crs_wkt" in ds["crs"].attrs
+        assert np.allclose(ds["x"].values, live.x_m()) and np.allclose(ds["y"].values, live.y_m())
+        nd, nu, nh = ds["depth"].values, ds["uncertainty"].values, ds["hits"].values
+    # the netCDF's rows run south to north, the GeoTIFF's north to south: one grid
+    assert np.array_equal(np.flipud(nd), depth, equal_nan=True)
+    assert np.array_equal(np.flipud(nu), u95, equal_nan=True)
+    assert np.array_equal(np.flipud(nh), np.nan_to_num(hits).astype(int))
+    assert int(nh.sum()) == g["soundings"] == 260 * 9
+    assert np.nanmax(np.abs(nd - 10.0)) < 1e-4
