@@ -6,11 +6,11 @@ synthetic Limfjord seabed), grid on board and send their cells over the radio; e
 sounding (``soundings/boat_<id>.snd``). At the end :func:`write_bathymetry` writes, beside the
 survey's coverage report:
 
-- ``bathymetry_live.tif`` and ``bathymetry.nc``: the GCS's live grid as its state DB holds it
-  (GeoTIFF bands depth, u95, hits; netCDF CF-1.8), in the fleet's local tangent plane;
-- ``bathymetry.tif`` and ``merge.json``: the final grid, every logged sounding re-georeferenced
-  with the GCS's fused track smoothed forward and backward (:func:`gcs.survey.merge.merge`), and
-  where it disagrees with the live one;
+- ``bathymetry_live.tif`` and ``bathymetry_live.nc``: the GCS's live grid as its state DB holds
+  it (GeoTIFF bands depth, u95, hits; netCDF CF-1.8), in the fleet's local tangent plane;
+- ``bathymetry.tif``, ``bathymetry.nc`` and ``merge.json``: the final grid, every logged
+  sounding re-georeferenced with the GCS's fused track smoothed forward and backward and gridded
+  as on board (:func:`gcs.survey.merge.merge`), and where it disagrees with the live one;
 - ``bathymetry.png``: the live grid's depth with contours, its holidays and the boats' tracks;
 
 and returns the summary's ``bathymetry``: per grid the cells with data, the RMS error against
@@ -144,7 +144,7 @@ def write_bathymetry(cfg: DemoConfig, book, log) -> dict[str, Any] | None:
     layers = grid.layers()
     seabed = seabed_of(cfg, origin)
     write_geotiff(grid, origin, out / "bathymetry_live.tif")
-    write_netcdf(grid, origin, out / "bathymetry.nc")
+    write_netcdf(grid, origin, out / "bathymetry_live.nc")
     try:
         write_report_png(
             grid, out / "bathymetry.png", holidays=grid.holidays(), title="live bathymetry"
@@ -168,9 +168,15 @@ def write_bathymetry(cfg: DemoConfig, book, log) -> dict[str, Any] | None:
     if logs:
         try:
             m = merge(
-                logs, out / "gcs.tlog", out, cell_m=grid.cell_m, live=out / "bathymetry_live.tif"
+                logs,
+                out / "gcs.tlog",
+                out,
+                cell_m=grid.cell_m,
+                live=out / "bathymetry_live.tif",
+                area=book.area,
+                order=grid.order.name,
             )
-            figures["merge"] = {k: m[k] for k in ("soundings", "compare") if k in m}
+            figures["merge"] = {k: m[k] for k in ("soundings", "live") if k in m}
         except Exception as exc:  # the live chart stands without the final one
             log(f"bathymetry: final merge failed: {exc}")
         final = _final_layers(out / "bathymetry.tif", layers)

@@ -87,7 +87,12 @@ def write_geotiff(grid: LiveGrid | GridLayers, origin: GeoOrigin, path: str | os
     return out
 
 
-def write_netcdf(grid: LiveGrid | GridLayers, origin: GeoOrigin, path: str | os.PathLike) -> Path:
+def write_netcdf(
+    grid: LiveGrid | GridLayers,
+    origin: GeoOrigin,
+    path: str | os.PathLike,
+    source: str = "live grid of the boats' cell summaries (oceano.gcs.survey.grid)",
+) -> Path:
     """A CF-1.8 netCDF: projected ``x``/``y`` cell centres (m), a ``crs`` grid mapping (with
     ``crs_wkt``), ``depth`` (positive down), ``uncertainty`` (u95) and ``hits``; ``lat``/``lon``
     of the centres as auxiliary coordinates."""
@@ -109,7 +114,8 @@ def write_netcdf(grid: LiveGrid | GridLayers, origin: GeoOrigin, path: str | os.
                 lay.depth_m.astype(np.float32),
                 {
                     "standard_name": "sea_floor_depth_below_sea_surface",
-                    "long_name": "depth of the sea floor, inverse-variance mean of the cell",
+                    "long_name": "depth of the sea floor at the cell's centre (boats' plane fits, "
+                    "merged by inverse variance)",
                     "units": "m",
                     "positive": "down",
                     "grid_mapping": "crs",
@@ -166,7 +172,7 @@ def write_netcdf(grid: LiveGrid | GridLayers, origin: GeoOrigin, path: str | os.
         attrs={
             "Conventions": "CF-1.8",
             "title": "Oceano survey bathymetry",
-            "source": "live grid of the boats' cell summaries (oceano.gcs.survey.grid)",
+            "source": source,
             "cell_m": lay.cell_m,
             "origin_lat_deg": origin.lat_deg,
             "origin_lon_deg": origin.lon_deg,

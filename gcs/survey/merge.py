@@ -812,7 +812,13 @@ def merge(
     try:
         outdir.mkdir(parents=True, exist_ok=True)
         write_geotiff(grid, geo, tif)
-        write_netcdf(grid, geo, nc)
+        write_netcdf(
+            grid,
+            geo,
+            nc,
+            source="final grid: every logged sounding re-georeferenced with the smoothed fused "
+            "track, gridded as on board (oceano survey --merge)",
+        )
     except (ExportError, OSError) as exc:
         raise MergeError(f"{outdir}: cannot write the final grid ({exc})") from None
     figures: dict[str, Any] = {
