@@ -52,6 +52,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="STATE_DB",
         help="instead of planning: the report of the surveys in a GCS state DB (--plot: the map)",
     )
+    parser.add_argument(
+        "--grid",
+        metavar="DIR",
+        help="with --report: each survey's live bathymetry as DIR/bathymetry_live[_ID].tif and "
+        ".nc (GeoTIFF, netCDF CF-1.8) and a chart PNG",
+    )
     who = parser.add_mutually_exclusive_group()
     who.add_argument(
         "--boats",
@@ -321,6 +327,7 @@ def _report(args: argparse.Namespace) -> int:
     try:
         store = Store(args.report)
         docs = store.surveys()
+        origins = [c.origin for c in store.channels() if c.origin is not None]
         store.close()
         books = [from_record(doc) for doc in docs.values()]
     except (StoreError, SurveyError) as exc:
@@ -367,7 +374,38 @@ def _report(args: argparse.Namespace) -> int:
             )
             plot_report(book, name)
             print(f"plot: {name}")
+        if args.grid:
+            _grid_files(book, args.grid, origins, "" if len(books) == 1 else f"_{book.survey_id}")
     return 0
+
+
+def _grid_files(book, folder: str, origins: list, suffix: str) -> None:
+    """The survey's live grid (its record's) as chart files in ``folder``."""
+    from pathlib import Path
+
+    from gcs.survey.exports import write_geotiff, write_netcdf, write_report_png
+    from planner import GeoOrigin, bundled_mission_path, load_mission
+
+    grid = book.grid
+    if grid is None or grid.with_data == 0:
+        print(f"  survey {book.survey_id}: no soundings, no chart")
+        return
+    origin = (
+        GeoOrigin(origins[0][0], origins[0][1], 0.0)
+        if origins
+        else load_mission(bundled_mission_path()).origin
+    )
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    wrote = [
+        write_geotiff(grid, origin, out / f"bathymetry_live{suffix}.tif"),
+        write_netcdf(grid, origin, out / f"bathymetry_live{suffix}.nc"),
+        write_report_png(grid, out / f"bathymetry{suffix}.png", holidays=grid.holidays()),
+    ]
+    print(
+        f"  bathymetry: {grid.with_data} cells with data, {100 * grid.compliant_share():.1f} % "
+        f"S-44 {grid.order.name} compliant; wrote {', '.join(map(str, wrote))}"
+    )
 
 
 def _plot(area, water, plan, filename: str) -> None:

@@ -17,10 +17,14 @@ and from them, per cell (depth m positive down, σ m):
   about Δ/2). ``u95 = 1.96 σ``;
 - **inconsistent** (flag 2) when ``n ≥ 2`` and ``χ²/(n−1) > K²`` with :data:`INCONSISTENT_K` = 3:
   for two summaries, their difference exceeds 3 σ of the difference (``|Δ| > 3·√(σ1² + σ2²)``);
-- **flier** (flag 1) when the cell has at least :data:`FLIER_MIN_NEIGHBOURS` neighbours (of its 8)
-  with data and its depth lies outside their range ``[min, max]`` by more than the order's TVU at
-  its depth plus its own u95: a spike, not a slope (a plane slope always lies inside its
-  neighbours' range; a shoal's crest lies within a TVU of it). Inconsistent wins over flier;
+- **flier** (flag 1) when the cell has fewer than :data:`MIN_HITS` soundings, at least
+  :data:`FLIER_MIN_NEIGHBOURS` neighbours (of its 8) with data, and its depth lies outside their
+  range ``[min, max]`` by more than the order's TVU at its depth plus its own u95: a spike, not a
+  slope (a plane slope always lies inside its neighbours' range). A cell of :data:`MIN_HITS` or
+  more soundings the boat accepted (its gridder already rejected fliers among them) is never a
+  flier here, however it stands out: a shoal's crest is shallower than all of its neighbours, and
+  it is the least depth a chart exists to show (shoal-biased, as hydrographic practice is: a
+  shoal sounding is not rejected automatically). Inconsistent wins over flier;
 - THU (95 %) ``= 2.45 · √(SH / W)``: the 2-D 95 % factor (√χ²₂(0.95) = 2.448) times the
   weight-averaged fused horizontal σ of the vessels when they sent the cell (the
   ``horizontal_sigma_m`` of each :class:`gcs.core.model.Soundings`). The cell's half size is not
@@ -421,6 +425,7 @@ class LiveGrid:
         with np.errstate(invalid="ignore"):
             spike = (
                 has
+                & (s.hits[idx] < MIN_HITS)
                 & (nbn >= FLIER_MIN_NEIGHBOURS)
                 & ((depth < nbmin - tol) | (depth > nbmax + tol))
             )

@@ -107,12 +107,21 @@ def test_compliance_at_the_order_s_limits(u95, thu95, hits, ok):
 def test_a_spike_is_a_flier_and_a_slope_is_not():
     g = LiveGrid(5.0, "1a", AREA)
     g.add(_block(0, 10, 0, 10, depth=lambda i, j: 5.0 + 0.4 * i))  # 0.4 m a cell slope
-    g.add([CellSummary(15, 5, 12.0, 0.03, 20, 11.9, 12.1)])
+    g.add([CellSummary(15, 5, 12.0, 0.03, 3, 11.9, 12.1)])  # 2 m off, on 3 soundings
     g.add(_block(14, 17, 4, 7, depth=10.0, skip={(15, 5)}))
     assert _cell(g, 15, 5)["flag"] == FLAG_FLIER and _cell(g, 15, 5)["ok"] == 0
     flags = [int(_cell(g, i, j)["flag"]) for i in range(10) for j in range(10)]
     assert flags == [0] * 100
     assert _cell(g, 14, 5)["flag"] == FLAG_NONE  # its neighbour is the spike, not itself
+
+
+def test_a_shoal_crest_on_many_soundings_is_the_least_depth_not_a_flier():
+    """The crest of a shoal is shallower than every neighbour: backed by the boat's accepted
+    soundings it is data, the chart's least depth (shoal-biased), never rejected as a spike."""
+    g = LiveGrid(5.0, "1a", AREA)
+    g.add(_block(10, 15, 3, 8, depth=lambda i, j: 2.5 + 1.8 * max(abs(i - 12), abs(j - 5))))
+    assert _cell(g, 12, 5)["flag"] == FLAG_NONE and _cell(g, 12, 5)["ok"] == 1
+    assert g.least_depth()[0] == 2.5
 
 
 def test_cells_outside_the_area_and_its_margin_and_bad_summaries_are_refused_and_counted():
