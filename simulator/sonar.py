@@ -22,7 +22,26 @@ single-beam finds a shoal's top). On a flat seabed both are the centre's depth.
 
 Noise, as a data sheet states it (1σ): ``σ(d, θ) = (sigma_a_m + sigma_b·d) / cos θ``: e.g.
 0.01 m + 0.1 % of depth at nadir, twice that at 60° (the angle's error grows the outer beams'
-depth error). Gaussian, independent per beam and ping. Fliers (gross errors: multipath, fish,
+depth error). Gaussian, independent per beam and ping (:meth:`SonarSpec.sigma_m`).
+
+Per-ping errors, common to the beams of a ping: what a total propagated uncertainty (TPU) model
+adds to the sounder's own noise (Hare, Godin & Mayer 1995; CUBE's inputs), each a first-order
+Gauss–Markov process in time (1σ, correlation time), so that the pings of one pass over a cell
+share most of it and no number of soundings averages it away:
+
+- **heave residual** ``e_h`` (m): what the motion sensor leaves of the waves' heave, 3 cm
+  over 2 s by default; every beam's depth moves by ``e_h``;
+- **roll residual** ``e_r`` (rad): 0.05° over 2 s; a beam meant at ``θ`` points at ``θ + e_r``,
+  which reads as a depth error ``across·e_r`` (``across = r·sin θ``: 1.5 cm at 17 m out) — the
+  swath tilts (its 1 cm of horizontal shift is left out);
+- **sound speed** ``e_c`` (relative, δc/c): 0.07 % (1 m/s) over 120 s: the range scales by
+  ``1 + e_c`` and, through Snell's law at the array, the steering angle moves by ``tan θ·e_c``,
+  together ``δd = d·e_c·(1 − tan²θ)`` (:meth:`SonarSpec.ping_factors`): 7 mm at nadir over 10 m,
+  −14 mm at 60°, the outer beams' "smile" of a wrong sound-speed profile.
+
+:meth:`SonarSpec.ping_factors` and :meth:`SonarSpec.ping_sigmas` are the model a boat's
+gridder uses to state its cells' uncertainty (the same numbers the simulation draws from, as a
+real TPU model is the survey's own estimate of its sensors). Fliers (gross errors: multipath, fish,
 bubbles) hit a fraction ``flier_p`` of soundings: the depth is moved by 20–70 % of itself,
 shallower or deeper at random. Pings during a tight turn (``|yaw rate| > dropout_yaw_rate_radps``)
 get no returns (the array loses the bottom). A ping's soundings are ready ``latency_s`` after
@@ -87,6 +106,13 @@ class SonarSpec:
         Longest slant range the sounder reports (m).
     temp_c, temp_noise_c : float
         Water temperature at the transducer (°C) and its 1σ noise per ping.
+    heave_sigma_m, heave_tau_s : float
+        Heave residual common to a ping's beams: 1σ (m) and correlation time (s).
+    roll_sigma_rad, roll_tau_s : float
+        Roll residual common to a ping's beams: 1σ (rad) and correlation time (s).
+    sound_speed_sigma, sound_speed_tau_s : float
+        Relative sound-speed error δc/c common to a ping's beams: 1σ (a fraction) and
+        correlation time (s).
     """
 
     kind: Literal["single", "multi"] = "multi"
@@ -103,6 +129,12 @@ class SonarSpec:
     max_range_m: float = 200.0
     temp_c: float = 12.0
     temp_noise_c: float = 0.02
+    heave_sigma_m: float = 0.03
+    heave_tau_s: float = 2.0
+    roll_sigma_rad: float = math.radians(0.05)
+    roll_tau_s: float = 2.0
+    sound_speed_sigma: float = 0.0007
+    sound_speed_tau_s: float = 120.0
 
     def __post_init__(self) -> None:
         if self.kind not in ("single", "multi"):
@@ -126,6 +158,12 @@ class SonarSpec:
             ("max_range_m", self.max_range_m, 1.0, 2000.0),
             ("temp_c", self.temp_c, -2.0, 40.0),
             ("temp_noise_c", self.temp_noise_c, 0.0, 5.0),
+            ("heave_sigma_m", self.heave_sigma_m, 0.0, 2.0),
+            ("heave_tau_s", self.heave_tau_s, 0.01, 3600.0),
+            ("roll_sigma_rad", self.roll_sigma_rad, 0.0, 0.1),
+            ("roll_tau_s", self.roll_tau_s, 0.01, 3600.0),
+            ("sound_speed_sigma", self.sound_speed_sigma, 0.0, 0.05),
+            ("sound_speed_tau_s", self.sound_speed_tau_s, 0.01, 86_400.0),
         )
         for name, value, lo, hi in checks:
             if not (isinstance(value, (int, float)) and lo <= value <= hi):
@@ -155,6 +193,33 @@ class SonarSpec:
         """1σ depth noise (m) of a sounding at ``depth_m`` (m) on a beam at ``angle_rad``."""
         depth = np.asarray(depth_m, dtype=float)
         return (self.sigma_a_m + self.sigma_b * depth) / np.cos(np.asarray(angle_rad, dtype=float))
+
+    def ping_factors(self, depth_m: npt.ArrayLike, angle_rad: npt.ArrayLike) -> np.ndarray:
+        """How a ping's common errors move each sounding's depth: shape (..., 3), m per unit.
+
+        Columns are heave (1: m per m), roll (``across = (d − draft)·tan θ``: m per rad) and
+        sound speed (``d·(1 − tan²θ)``: m per unit δc/c), for soundings at ``depth_m`` (m) on
+        beams at ``angle_rad``; a sounding's depth error is ``factors · (e_h, e_r, e_c)``.
+        """
+        depth = np.asarray(depth_m, dtype=float)
+        tan = np.tan(np.asarray(angle_rad, dtype=float))
+        out = np.empty(np.broadcast_shapes(depth.shape, tan.shape) + (3,))
+        out[..., 0] = 1.0
+        out[..., 1] = (depth - self.draft_m) * tan
+        out[..., 2] = depth * (1.0 - tan * tan)
+        return out
+
+    def ping_sigmas(self) -> tuple[np.ndarray, np.ndarray]:
+        """The ping's common errors ``(e_h, e_r, e_c)``: their 1σ and correlation times (s)."""
+        sig = np.array([self.heave_sigma_m, self.roll_sigma_rad, self.sound_speed_sigma])
+        tau = np.array([self.heave_tau_s, self.roll_tau_s, self.sound_speed_tau_s])
+        return sig, tau
+
+    def tpu_sigma_m(self, depth_m: npt.ArrayLike, angle_rad: npt.ArrayLike) -> np.ndarray:
+        """A single sounding's total vertical 1σ (m): the sounder's noise and the ping's errors."""
+        sig, _ = self.ping_sigmas()
+        common = np.sqrt(np.sum((self.ping_factors(depth_m, angle_rad) * sig) ** 2, axis=-1))
+        return np.hypot(self.sigma_m(depth_m, angle_rad), common)
 
     def swath_width_m(self, depth_m: float) -> float:
         """Across-track width of the swath on a flat seabed ``depth_m`` deep (m)."""
@@ -209,6 +274,9 @@ class Sonar:
         self._ray = np.stack(
             [np.sin(across) * np.cos(along), np.sin(along), np.cos(across) * np.cos(along)], -1
         )
+        self._ping_sig, self._ping_tau = self.spec.ping_sigmas()
+        self._ping_err = np.zeros(3)  # the last ping's (e_h, e_r, e_c)
+        self._ping_t: float | None = None
 
     def ping_times(self, t0_s: float, t1_s: float) -> np.ndarray:
         """The sonar's ping times in ``[t0_s, t1_s)`` (s): whole multiples of the ping period."""
@@ -235,6 +303,7 @@ class Sonar:
         is_flier = rng.random(k) < spec.flier_p
         flier_mag = rng.uniform(0.2, 0.7, k) * np.where(rng.random(k) < 0.5, -1.0, 1.0)
         temp = spec.temp_c + spec.temp_noise_c * float(rng.standard_normal())
+        self._ping_err = self._next_ping_error(float(t_s), rng.standard_normal(3))
 
         ce, sn = math.cos(heading_rad), math.sin(heading_rad)
         starboard = np.array([sn, -ce])
@@ -267,6 +336,7 @@ class Sonar:
             seen = np.mean(r * down, axis=1) + spec.draft_m  # NaN if any sample is NaN
             seen = np.where(np.isfinite(seen), seen, true_depth)
         measured = seen + noise * spec.sigma_m(seen, self._angles)
+        measured = measured + spec.ping_factors(seen, self._angles) @ self._ping_err
         measured = np.where(is_flier, seen * (1.0 + flier_mag), measured)
         rng_m = (measured - spec.draft_m) / np.cos(self._angles)
         lost = (
@@ -290,6 +360,16 @@ class Sonar:
             y_m=hy,
             flier=is_flier & ~lost,
         )
+
+    def _next_ping_error(self, t_s: float, z: np.ndarray) -> np.ndarray:
+        """The Gauss–Markov step of the ping's common errors to ``t_s`` from the last ping's."""
+        stationary = self._ping_sig * z
+        if self._ping_t is None or t_s < self._ping_t:
+            rho = np.zeros(3)  # the first ping (or time went back): a fresh draw
+        else:
+            rho = np.exp(-(t_s - self._ping_t) / self._ping_tau)
+        self._ping_t = t_s
+        return rho * self._ping_err + np.sqrt(1.0 - rho * rho) * stationary
 
 
 __all__ = ["Ping", "SeabedLike", "Sonar", "SonarSpec"]

@@ -38,10 +38,11 @@ the file (a logger's disk), counting what it had to drop. At 64 beams, 10 Hz tha
 
 On-board gridding
 -----------------
-Per open cell the grid keeps the weighted sums of a local plane fit (weights ``w = 1/σ²`` from
-the sounder's noise model, coordinates about the cell's centre, depths about a reference):
-``Σw, Σwx, Σwy, Σwz, Σwx², Σwxy, Σwy², Σwxz, Σwyz, Σwz²``, the accepted hits and their min and
-max. These are additions: a ping updates all its cells at once.
+Per open cell the grid keeps the weighted sums of a local quadratic fit (weights ``w = 1/σ²``
+from the sounder's noise model, coordinates about the cell's centre, depths about a reference)
+and of the across-track slopes its pings measured there (below), the accepted hits, their min
+and max, and per error common to a ping's beams the double sum that states its share of the
+cell's σ (below). These are additions: a ping updates all its cells at once.
 
 *Fliers.* First across the swath: a sounding is rejected if it lies farther than
 ``max(k·σᵢ, floor_m + floor_frac·m)`` from the median ``m`` of its ping's five nearest beams (a
@@ -64,19 +65,33 @@ next two at the swath's ends), which holds no noise of its own; the depth stays 
 at 2 m/s it is 4 m on), or has been open ``max_open_s`` (a boat holding station still reports),
 or when the cap ``max_open_cells`` forces out the least recently touched one.
 
-*The summary.* The depth at the cell's centre from a weighted least-squares plane
-``z = a + gₓx + g_y y`` with a weak prior on the slopes (1σ ``slope_prior``, 0.1 m/m) so that
-soundings along one line (a single-beam) give a mean across it rather than a wild slope:
-``depth_m = a``, ``σ² = [(XᵀWX + P)⁻¹]₀₀ · max(1, χ²/(n − 3))``. For a flat cell that is the
-weighted mean and its σᵢ/√n; where the residuals exceed the noise model the spread scales it up,
-as the contract asks (no less than the spread's); and the plane keeps a cell that the swath only
-grazed from taking the depth of its sounded corner (a mean is biased by slope × offset there,
-many times its own σ/√n). Where the soundings span no width (one beam's line along a grazed
-cell, a single-beam's track) the prior holds that slope at 0 and its 1σ adds
-``slope_prior × offset`` to σ: such a cell is stated conservatively, never over-confidently.
-What a plane cannot see is the seabed's curvature inside a cell: the fit gives the cell's
-mean depth, which differs from the depth at its centre by about ``∇²d · c²/24`` (0.03 m on the
-Limfjord channel's sides at 5 m cells), not in σ.
+*The summary.* The depth at the cell's centre from a weighted least-squares quadratic
+``z = a + gₓx + g_y y + kₓx² + k_y y²``: ``depth_m = a``. A plane gives a cell's mean depth,
+which on a curved bottom differs from its centre's by ``∇²d·c²/24`` (0.03 m on the Limfjord
+channel's walls at 5 m cells, 10 σ of a well-covered plane fit); the curvatures take that out.
+Weak priors hold what the soundings cannot see: slopes 1σ ``slope_prior`` (0.1 m/m),
+curvatures 1σ ``curvature_prior`` (0.02 /m, ``k = ½ ∂²d/∂x²``). *Across-track slopes*: a cell
+the swath's edge grazes holds one or two beams' lines of soundings, which say nothing of the
+slope across them, and a prior held at 0 extrapolates a 0.27 m/m wall 2.5 m to the centre
+wrong by 0.7 m. So each sounding also brings its ping's local slope ``g = Δz/Δacross`` between
+the beams either side (the end beam and its neighbour at a swath's end), as an observation of
+the fit's slope along the starboard direction at where it was measured (rows ``[0, sₑ, sₙ,
+2x·sₑ, 2y·sₙ]``), weight ``1/σ_g²`` with ``σ_g² = 2(σ₋² + σ₊²)/Δacross²`` (neighbouring slopes
+share a sounding: each counts half).
+
+*Its σ* is the fit's and the ping's: ``σ² = [N⁻¹]₀₀ · max(1, χ²/(n − 5)) + Σ_e σ_e² [N⁻¹ M_e
+N⁻¹]₀₀``. The first term is the sounder's own noise, independent per beam and ping (scaled up
+where the residuals exceed it). The second is what no number of soundings averages away: the
+errors common to a ping's beams (heave, roll, sound speed: :meth:`SonarSpec.ping_factors`,
+:meth:`SonarSpec.ping_sigmas`, each a Gauss–Markov process of correlation time ``τ_e``) and the
+boat's own horizontal error times the fitted slope (``horizontal_sigma_m``, ``τ`` =
+``horizontal_tau_s``: S-44's THU seen as depth). The fit is linear, so a ping's error ``e_p``
+moves the normal equations' right side by ``C_p·e_p`` (``C_p`` the ping's ``Σ w f X`` over its
+soundings in the cell, ``f`` the error's factor); with ``M_e = Σ_p Σ_q exp(−|t_p − t_q|/τ_e)
+C_p C_qᵀ``, summed as the pings come, the depth's variance is ``σ_e²[N⁻¹ M_e N⁻¹]₀₀``: the
+*effective number of independent pings* in the cell, not of soundings. On the stock sounder
+over 10 m a well-covered cell is about 0.025 m (3 cm of heave seen for the 2.5 s a boat at
+2 m/s takes over a 5 m cell), where the sounder alone would say 1–2 mm.
 
 Bounded memory: the open cells' arrays are preallocated (``max_open_cells``), the reporter's
 queue is capped (``max_pending``), the log's buffer is one chunk.
@@ -309,8 +324,42 @@ def read_sounding_log(path: str | Path) -> tuple[dict[str, Any], np.ndarray]:
 
 #: The swath despike's window: a sounding against the median of this many neighbouring beams.
 _DESPIKE_BEAMS = 5
-# Columns of the per-cell sums (x, y about the cell centre; z about the cell's reference).
-_SW, _SX, _SY, _SZ, _SXX, _SXY, _SYY, _SXZ, _SYZ, _SZZ = range(10)
+# Columns of the per-cell sums (x, y about the cell centre; z about the cell's reference): for
+# the soundings (weight w = 1/σ², basis b = [1, x, y, x², y²]) the distinct entries of Σw·bbᵀ,
+# Σw·dz·b and Σw·dz²; for the across-track slope pseudo-observations g (weight v = 1/σ_g², rows
+# h = [sₑ, sₙ, 2x·sₑ, 2y·sₙ] on β's slopes and curvatures, (sₑ, sₙ) starboard) the distinct
+# entries of Σv·hhᵀ and Σv·g·h. Each sum is a product of two of a sounding's features
+# ``F = [1, x, y, x², y², dz, h₁, h₂, h₃, h₄, g, f_roll, f_sound]`` and its w or v.
+_SW, _SZ, _SZZ, _VH, _VG, _COLS = 0, 15, 20, 21, 31, 35
+_UPPER5 = [(i, j) for i in range(5) for j in range(i, 5)]
+_UPPER4 = [(i, j) for i in range(4) for j in range(i, 4)]
+_PAIRS = (
+    [(i, j, 0) for i, j in _UPPER5]
+    + [(5, j, 0) for j in range(5)]
+    + [(5, 5, 0)]
+    + [(6 + i, 6 + j, 1) for i, j in _UPPER4]
+    + [(10, 6 + j, 1) for j in range(4)]
+    # then each ping's response to its common errors (see _ping_update): the roll's and the
+    # sound speed's factors on the soundings, and the slopes (roll tilts them); not kept
+    + [(11, j, 0) for j in range(5)]
+    + [(12, j, 0) for j in range(5)]
+    + [(0, 6 + j, 1) for j in range(4)]
+)
+_PI, _PJ, _PK = (np.array(c) for c in zip(*_PAIRS))
+# The full normal matrices from their distinct entries.
+_A_IDX = np.array([[_UPPER5.index((min(i, j), max(i, j))) for j in range(5)] for i in range(5)])
+_P_IDX = _VH + np.array(
+    [[_UPPER4.index((min(i, j), max(i, j))) for j in range(4)] for i in range(4)]
+)
+#: The errors common to a ping's beams, as the gridder tracks them: heave, roll, sound speed
+#: (:meth:`SonarSpec.ping_sigmas`) and the boat's horizontal position error.
+_HEAVE, _ROLL, _SOUND, _HORIZ = range(4)
+# Their responses C (4 × 5) in a (cell, ping)'s sums: Σw·b (the first row of Σw·bbᵀ) for heave
+# and the horizontal error, Σw·f_roll·b (plus Σv·h on the slopes), Σw·f_sound·b.
+_C_IDX = np.concatenate([np.arange(5), _COLS + np.arange(10), np.arange(5)])
+# Per-sounding inputs held in a cell's seed: z, x, y, σ, t, roll and sound-speed factors, sₑ, sₙ,
+# the across-track slope g, its weight v and where across it applies (du).
+_IN = 12
 
 
 class OnboardGrid:
@@ -321,8 +370,11 @@ class OnboardGrid:
     cell_m : float
         The lattice's cell size (m), from the survey plan.
     sigma_model : callable
-        ``σ_m = sigma_model(depth_m, angle_rad)``: a sounding's 1σ depth noise (the sounder's
-        spec, e.g. :meth:`SonarSpec.sigma_m`).
+        ``σ_m = sigma_model(depth_m, angle_rad)``: a sounding's own 1σ depth noise (the sounder's
+        spec, e.g. :meth:`SonarSpec.sigma_m`); ``spec``'s when not given.
+    spec : SonarSpec, optional
+        The sounder, for the errors common to a ping's beams (:meth:`SonarSpec.ping_factors`,
+        :meth:`SonarSpec.ping_sigmas`); the stock :class:`SonarSpec` when not given.
     idle_s, max_open_s : float
         Close a cell untouched this long / open this long (s).
     max_open_cells : int
@@ -332,7 +384,14 @@ class OnboardGrid:
     reject_k, floor_m, floor_frac : float
         The flier test: reject beyond ``max(k·max(spread, σᵢ), floor_m + floor_frac·depth)``.
     slope_prior : float
-        1σ of the plane's slopes before the soundings (m/m).
+        1σ of the fit's slopes before the soundings (m/m).
+    curvature_prior : float
+        1σ of the fit's curvatures ``kₓ``, ``k_y`` (``z = a + gₓx + g_y y + kₓx² + k_y y²``,
+        ``kₓ = ½ ∂²d/∂x²``) before the soundings (1/m).
+    horizontal_sigma_m, horizontal_tau_s : float
+        The boat's own 1σ horizontal position error (m) and its correlation time (s): a slope
+        turns it into depth error. The owner may update :attr:`horizontal_sigma_m` as its
+        navigation filter's σ changes; a cell uses the value when it closes.
     """
 
     def __init__(
@@ -340,6 +399,7 @@ class OnboardGrid:
         cell_m: float = DEFAULT_CELL_M,
         sigma_model: SigmaModel | None = None,
         *,
+        spec: SonarSpec | None = None,
         idle_s: float = 2.0,
         max_open_s: float = 30.0,
         max_open_cells: int = 1024,
@@ -348,6 +408,9 @@ class OnboardGrid:
         floor_m: float = 0.1,
         floor_frac: float = 0.03,
         slope_prior: float = 0.1,
+        curvature_prior: float = 0.02,
+        horizontal_sigma_m: float = 0.0,
+        horizontal_tau_s: float = 5.0,
     ) -> None:
         if not cell_m > 0:
             raise SimulatorParameterError(f"cell_m = {cell_m!r}: must be > 0")
@@ -361,14 +424,28 @@ class OnboardGrid:
             raise SimulatorParameterError(f"seed_hits = {seed_hits!r}: must be >= 1")
         if not slope_prior > 0:
             raise SimulatorParameterError(f"slope_prior = {slope_prior!r}: must be > 0")
+        if not curvature_prior > 0:
+            raise SimulatorParameterError(f"curvature_prior = {curvature_prior!r}: must be > 0")
+        if not (horizontal_sigma_m >= 0 and horizontal_tau_s > 0):
+            raise SimulatorParameterError(
+                f"horizontal_sigma_m = {horizontal_sigma_m!r}, horizontal_tau_s = "
+                f"{horizontal_tau_s!r}: need σ >= 0 and τ > 0"
+            )
         self.cell_m = float(cell_m)
-        self.sigma_model: SigmaModel = SonarSpec().sigma_m if sigma_model is None else sigma_model
+        self.spec = SonarSpec() if spec is None else spec
+        self.sigma_model: SigmaModel = self.spec.sigma_m if sigma_model is None else sigma_model
+        self.horizontal_sigma_m = float(horizontal_sigma_m)
+        self.horizontal_tau_s = float(horizontal_tau_s)
+        sig, tau = self.spec.ping_sigmas()
+        self._ping_sig = sig
+        self._tau = np.append(tau, self.horizontal_tau_s)
         self.idle_ms = int(round(idle_s * 1000))
         self.max_open_ms = int(round(max_open_s * 1000))
         self.reject_k = reject_k
         self.floor_m = floor_m
         self.floor_frac = floor_frac
-        self._prior = 1.0 / slope_prior**2
+        kp = curvature_prior**-2
+        self._prior = np.array([0.0, slope_prior**-2, slope_prior**-2, kp, kp])
         c = max_open_cells
         self._slot_of: dict[tuple[int, int], int] = {}
         self._free = list(range(c - 1, -1, -1))
@@ -376,13 +453,18 @@ class OnboardGrid:
         self._active = np.zeros(c, dtype=bool)
         self._settled = np.zeros(c, dtype=bool)
         self._zref = np.zeros(c)
-        self._acc = np.zeros((c, 10))
+        self._acc = np.zeros((c, _COLS))
         self._n = np.zeros(c, dtype=np.int64)
+        # Per common error: Σ_p Σ_q ρ^|t_p − t_q| C_p C_qᵀ and its running Σ_q ρ^(t − t_q) C_q,
+        # C_p being ping p's response in the normal equations (see _common_var).
+        self._pm = np.zeros((c, 4, 5, 5))
+        self._pd = np.zeros((c, 4, 5))
+        self._ping_ms = np.zeros(c, dtype=np.int64)  # the cell's last ping
         self._zmin = np.full(c, np.inf)
         self._zmax = np.full(c, -np.inf)
         self._first_ms = np.zeros(c, dtype=np.int64)
         self._last_ms = np.zeros(c, dtype=np.int64)
-        self._seed = np.zeros((c, seed_hits, 4))  # z, dx, dy, σ
+        self._seed = np.zeros((c, seed_hits, _IN))
         self._seed_n = np.zeros(c, dtype=np.int64)
         self._forced: list[CellSummary] = []
         self.nadir_m = math.nan
@@ -405,26 +487,22 @@ class OnboardGrid:
         """Take soundings (:data:`SOUNDING_DTYPE` records, the boat's own pose in them)."""
         if records.size == 0:
             return
-        x, y, z = georeference(
-            records["range_m"],
-            records["angle_rad"],
-            records["x_m"],
-            records["y_m"],
-            records["heading_rad"],
-        )
-        z = records["depth_m"].astype(float)
+        rng_m = records["range_m"].astype(float)
         ang = records["angle_rad"].astype(float)
+        heading = records["heading_rad"].astype(float)
+        x, y, _ = georeference(rng_m, ang, records["x_m"], records["y_m"], heading)
+        z = records["depth_m"].astype(float)
         t = records["t_ms"].astype(np.int64)
         ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
         self.soundings += int(ok.sum())
         sig = np.asarray(self.sigma_model(z, ang), dtype=float)
-        spike, dz = self._despike(t, records["beam"], z, sig, ok)
+        spike, dz, g, v, du = self._despike(t, records["beam"], z, rng_m * np.sin(ang), sig, ok)
         self.rejected += int(spike.sum())
         # Place each sounding by its neighbours' depth: its own noise would move it along its beam.
         shift = dz * np.tan(ang)
-        heading = records["heading_rad"].astype(float)
-        x = x + shift * np.sin(heading)
-        y = y - shift * np.cos(heading)
+        se, sn = np.sin(heading), -np.cos(heading)  # starboard, ENU
+        x = x + shift * se
+        y = y + shift * sn
         self._update_nadir(t[ok], z[ok], ang[ok])
         c = self.cell_m
         ci = np.floor(x / c)
@@ -435,9 +513,12 @@ class OnboardGrid:
         if not on.any():
             return
         ci, cj = ci[on].astype(np.int64), cj[on].astype(np.int64)
-        x, y, z, t, sig = x[on], y[on], z[on], t[on], sig[on]
-        dx = x - (ci + 0.5) * c
-        dy = y - (cj + 0.5) * c
+        factors = self.spec.ping_factors(z[on], ang[on])
+        rows = np.column_stack(
+            [z[on], x[on] - (ci + 0.5) * c, y[on] - (cj + 0.5) * c, sig[on], t[on],
+             factors[:, 1], factors[:, 2], se[on], sn[on], g[on], v[on], du[on]]
+        )  # fmt: skip
+        t = t[on]
         key = (ci + 65_536) * 262_144 + (cj + 65_536)
         _, first, inv = np.unique(key, return_index=True, return_inverse=True)
         slots = np.array(
@@ -446,34 +527,55 @@ class OnboardGrid:
         slot = slots[inv]
         np.maximum.at(self._last_ms, slot, t)
         settled = self._settled[slot]
+        take_s: list[np.ndarray] = []
+        take_r: list[np.ndarray] = []
         if settled.any():
             s = slot[settled]
-            zs = z[settled]
-            sg = sig[settled]
+            r = rows[settled]
             mean, spread = self._mean_spread(s)
             tol = np.maximum(
-                self.reject_k * np.maximum(spread, sg), self.floor_m + self.floor_frac * mean
+                self.reject_k * np.maximum(spread, r[:, 3]), self.floor_m + self.floor_frac * mean
             )
-            keep = np.abs(zs - mean) <= tol
+            keep = np.abs(r[:, 0] - mean) <= tol
             self.rejected += int((~keep).sum())
-            self._accumulate(s[keep], dx[settled][keep], dy[settled][keep], zs[keep], sg[keep])
+            take_s.append(s[keep])
+            take_r.append(r[keep])
         if not settled.all():
             for s in np.unique(slot[~settled]):
-                m = slot == s
-                self._seed_more(int(s), z[m], dx[m], dy[m], sig[m])
+                kept = self._seed_more(int(s), rows[slot == s])
+                if kept is not None:
+                    take_s.append(np.full(len(kept), s))
+                    take_r.append(kept)
+        if take_s:  # one intake for the whole call
+            self._accumulate(np.concatenate(take_s), np.concatenate(take_r))
 
     def _despike(
-        self, t: np.ndarray, beam: np.ndarray, z: np.ndarray, sig: np.ndarray, ok: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Swath despike, and each sounding's depth as its ping's neighbouring beams see it.
+        self,
+        t: np.ndarray,
+        beam: np.ndarray,
+        z: np.ndarray,
+        across: np.ndarray,
+        sig: np.ndarray,
+        ok: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Swath despike, each sounding's depth as its ping's neighbouring beams see it, and the
+        across-track slope there.
 
-        Returns ``(spike, dz)``: which soundings lie farther than the flier tolerance from the
-        median of their ping's five nearest beams, and ``z_nb − z`` where ``z_nb`` is the depth
+        Returns ``(spike, dz, g, v, du)``: which soundings lie farther than the flier tolerance from
+        the median of their ping's five nearest beams; ``z_nb − z`` where ``z_nb`` is the depth
         the neighbours give (the median of the two beams either side; at the swath's ends the
-        line through the next two), 0 where there is none.
+        line through the next two), 0 where there is none; the slope ``g = Δz/Δacross`` between
+        the beams either side (m/m, + deeper to starboard; at the swath's ends the end beam and
+        the next), its weight ``v = 1/σ_g²`` (0 next to a spike) and where it applies, ``du`` m
+        across from the sounding.
         """
-        spike = np.zeros(z.size, dtype=bool)
-        dz = np.zeros(z.size)
+        n_all = z.size
+        spike = np.zeros(n_all, dtype=bool)
+        dz = np.zeros(n_all)
+        g = np.zeros(n_all)
+        v = np.zeros(n_all)
+        du = np.zeros(n_all)
+        no_slope = np.ones(n_all, dtype=bool)
         idx = np.flatnonzero(ok)
         idx = idx[np.lexsort((beam[idx], t[idx]))]
         bounds = np.flatnonzero(np.diff(t[idx])) + 1
@@ -496,7 +598,26 @@ class OnboardGrid:
             nb[-1], nb[-2] = 2.0 * zg[-2] - zg[-3], 0.5 * (zg[-1] + zg[-3])
             near_bad = bad | np.convolve(bad, np.ones(5), mode="same").astype(bool)
             dz[group] = np.where(near_bad | ~np.isfinite(nb), 0.0, nb - zg)
-        return spike, dz
+            no_slope[group] = near_bad
+        # The slope between the beams either side (in the sorted order: the same ping's); at a
+        # swath's end, between the end beam and the next, half a beam spacing inboard (``du``).
+        # Neighbouring slopes share a sounding, so each counts half (the factor 2 in σ_g²): the
+        # cell is not told the slope twice.
+        if idx.size >= 3:
+            zs, ts, us, ss = z[idx], t[idx], across[idx], sig[idx]
+            same_prev = np.zeros(idx.size, dtype=bool)
+            same_prev[1:] = ts[1:] == ts[:-1]
+            same_next = np.zeros(idx.size, dtype=bool)
+            same_next[:-1] = same_prev[1:]
+            lo = np.arange(idx.size) - same_prev  # the beam before, or the sounding itself
+            hi = np.arange(idx.size) + same_next
+            da = us[hi] - us[lo]
+            good = ~no_slope[idx] & (same_prev | same_next) & (da != 0)
+            da = np.where(good, da, 1.0)
+            g[idx] = np.where(good, (zs[hi] - zs[lo]) / da, 0.0)
+            v[idx] = np.where(good, da * da / (2.0 * (ss[hi] ** 2 + ss[lo] ** 2)), 0.0)
+            du[idx] = np.where(good, 0.5 * (us[hi] + us[lo]) - us, 0.0)
+        return spike, dz, g, v, du
 
     def _update_nadir(self, t: np.ndarray, z: np.ndarray, ang: np.ndarray) -> None:
         if t.size == 0:
@@ -523,6 +644,9 @@ class OnboardGrid:
         self._settled[s] = False
         self._acc[s] = 0.0
         self._n[s] = 0
+        self._pm[s] = 0.0
+        self._pd[s] = 0.0
+        self._ping_ms[s] = t_ms
         self._zmin[s] = np.inf
         self._zmax[s] = -np.inf
         self._first_ms[s] = t_ms
@@ -536,38 +660,71 @@ class OnboardGrid:
         var = acc[:, _SZZ] / acc[:, _SW] - mz * mz
         return self._zref[s] + mz, np.sqrt(np.maximum(var, 0.0))
 
-    def _accumulate(
-        self, s: np.ndarray, dx: np.ndarray, dy: np.ndarray, z: np.ndarray, sig: np.ndarray
-    ) -> None:
+    def _accumulate(self, s: np.ndarray, rows: np.ndarray) -> None:
+        """Add accepted soundings ``rows`` (the ``_IN`` inputs) to the sums of slots ``s``."""
         if s.size == 0:
             return
-        w = 1.0 / (sig * sig)
-        dz = z - self._zref[s]
-        cols = np.stack(
-            [w, w * dx, w * dy, w * dz, w * dx * dx, w * dx * dy, w * dy * dy, w * dx * dz,
-             w * dy * dz, w * dz * dz],
-            axis=1,
-        )  # fmt: skip
-        np.add.at(self._acc, s, cols)
-        np.add.at(self._n, s, 1)
-        np.minimum.at(self._zmin, s, z)
-        np.maximum.at(self._zmax, s, z)
-        self.accepted += s.size
+        # Sorted by (cell, ping), and summed per (cell, ping) (a ping touches a dozen cells).
+        order = np.lexsort((rows[:, 4], s))
+        so, r = s[order], rows[order]
+        z, dx, dy, sig, to = r[:, 0], r[:, 1], r[:, 2], r[:, 3], r[:, 4]
+        fr, fc, se, sn, g, v, du = (r[:, k] for k in range(5, 12))
+        n = s.size
+        new = np.empty(n, dtype=bool)
+        new[0] = True
+        new[1:] = (so[1:] != so[:-1]) | (to[1:] != to[:-1])
+        starts = np.flatnonzero(new)
+        F = np.empty((n, 13))
+        F[:, 0] = 1.0
+        F[:, 1], F[:, 2], F[:, 3], F[:, 4] = dx, dy, dx * dx, dy * dy
+        F[:, 5] = z - self._zref[so]
+        F[:, 6], F[:, 7] = se, sn
+        F[:, 8], F[:, 9] = 2.0 * (dx + du * se) * se, 2.0 * (dy + du * sn) * sn
+        F[:, 10], F[:, 11], F[:, 12] = g, fr, fc
+        wv = np.empty((n, 2))
+        wv[:, 0] = 1.0 / (sig * sig)
+        wv[:, 1] = v
+        sums = np.add.reduceat(F[:, _PI] * F[:, _PJ] * wv[:, _PK], starts, axis=0)
+        gs, gt = so[starts], to[starts]
+        np.add.at(self._acc, gs, sums[:, :_COLS])
+        np.add.at(self._n, gs, np.diff(np.append(starts, n)))
+        if gt[0] == gt.min() == gt.max():  # one ping (the usual call)
+            self._ping_update(gs, int(gt[0]), sums)
+        else:
+            for tp in np.unique(gt):  # a ping or two: in time order
+                mine = gt == tp
+                self._ping_update(gs[mine], int(tp), sums[mine])
+        np.minimum.at(self._zmin, so, z)
+        np.maximum.at(self._zmax, so, z)
+        self.accepted += n
 
-    def _seed_more(
-        self, s: int, z: np.ndarray, dx: np.ndarray, dy: np.ndarray, sig: np.ndarray
-    ) -> None:
+    def _ping_update(self, cells: np.ndarray, t_ms: int, r: np.ndarray) -> None:
+        """Fold one ping's sums ``r`` over its soundings in ``cells`` into the cells' AR(1)
+        double sums (see :meth:`_common_var`): ``M += (C + D)(C + D)ᵀ − DDᵀ``, ``D ← D + C``
+        with ``D`` the running sum decayed to this ping."""
+        C = r[:, _C_IDX]  # (cells, 20): heave, roll, sound speed, horizontal
+        C[:, 6:10] += r[:, _COLS + 10 : _COLS + 14]  # roll tilts the slopes too
+        C = C.reshape(cells.size, 4, 5)
+        dt_s = np.maximum(t_ms - self._ping_ms[cells], 0) / 1000.0
+        D = self._pd[cells] * np.exp(-dt_s[:, None, None] / self._tau[None, :, None])
+        E = D + C
+        self._pm[cells] += E[..., :, None] * E[..., None, :] - D[..., :, None] * D[..., None, :]
+        self._pd[cells] = E
+        self._ping_ms[cells] = t_ms
+
+    def _seed_more(self, s: int, new: np.ndarray) -> np.ndarray | None:
+        """Hold ``new`` rows in cell ``s``'s seed; once it is full, settle the cell and return
+        the rows it accepted (for the caller to accumulate)."""
         held = self._seed_n[s]
         cap = self._seed.shape[1]
-        new = np.column_stack([z, dx, dy, sig])
         if held + len(new) < cap:
             self._seed[s, held : held + len(new)] = new
             self._seed_n[s] = held + len(new)
-            return
-        self._settle(s, np.concatenate([self._seed[s, :held], new]))
+            return None
+        return self._settle(s, np.concatenate([self._seed[s, :held], new]))
 
-    def _settle(self, s: int, rows: np.ndarray) -> None:
-        """Seed cell ``s`` from ``rows`` (z, dx, dy, σ): median test, then the sums."""
+    def _settle(self, s: int, rows: np.ndarray) -> np.ndarray:
+        """Seed cell ``s`` from ``rows`` (the ``_IN`` inputs): the median test; the rows kept."""
         z = rows[:, 0]
         med = float(np.median(z))
         spread = 1.4826 * float(np.median(np.abs(z - med)))
@@ -579,8 +736,7 @@ class OnboardGrid:
         self._zref[s] = med
         self._settled[s] = True
         self._seed_n[s] = 0
-        r = rows[keep]
-        self._accumulate(np.full(len(r), s), r[:, 1], r[:, 2], r[:, 0], r[:, 3])
+        return rows[keep]
 
     # -- closing ---------------------------------------------------------------------------------
 
@@ -607,7 +763,8 @@ class OnboardGrid:
     def _close(self, slots: np.ndarray) -> list[CellSummary]:
         for s in slots:
             if not self._settled[s] and self._seed_n[s] > 0:
-                self._settle(int(s), self._seed[s, : self._seed_n[s]].copy())
+                kept = self._settle(int(s), self._seed[s, : self._seed_n[s]].copy())
+                self._accumulate(np.full(len(kept), s), kept)
         n = self._n[slots]
         summaries: list[CellSummary] = []
         has = n > 0
@@ -636,25 +793,43 @@ class OnboardGrid:
         return summaries
 
     def _fit(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Plane fit at the cell centres of slots ``s``: depth (m) and its 1σ (m)."""
+        """Fit at the cell centres of slots ``s``: depth (m) and its 1σ (m)."""
         a = self._acc[s]
-        A = np.empty((len(s), 3, 3))
-        A[:, 0] = a[:, [_SW, _SX, _SY]]
-        A[:, 1] = a[:, [_SX, _SXX, _SXY]]
-        A[:, 2] = a[:, [_SY, _SXY, _SYY]]
-        b = a[:, [_SZ, _SXZ, _SYZ]]
-        Ap = A.copy()
-        Ap[:, 1, 1] += self._prior
-        Ap[:, 2, 2] += self._prior
-        cov = np.linalg.inv(Ap)
+        A = a[:, _A_IDX]  # the soundings' normal equations, (m, 5, 5)
+        bz = a[:, _SZ : _SZ + 5]
+        N = A.copy()
+        N[:, 1:, 1:] += a[:, _P_IDX]  # the across-track slopes
+        N[:, range(5), range(5)] += self._prior
+        b = bz.copy()
+        b[:, 1:] += a[:, _VG : _VG + 4]
+        cov = np.linalg.inv(N)
         beta = np.einsum("kij,kj->ki", cov, b)
-        # χ² of the data about the plane: Σw(z − Xβ)² = Σwz² − 2βᵀb + βᵀAβ (A without the prior).
-        chi2 = a[:, _SZZ] - 2.0 * np.einsum("ki,ki->k", beta, b)
+        # χ² of the soundings about the fit: Σw(z − Xβ)² = Σwz² − 2βᵀb_z + βᵀAβ.
+        chi2 = a[:, _SZZ] - 2.0 * np.einsum("ki,ki->k", beta, bz)
         chi2 += np.einsum("ki,kij,kj->k", beta, A, beta)
         n = self._n[s]
-        dof = np.maximum(n - 3, 1)
-        scale = np.where(n > 3, np.maximum(1.0, chi2 / dof), 1.0)
-        return self._zref[s] + beta[:, 0], np.sqrt(cov[:, 0, 0] * scale)
+        scale = np.where(n > 5, np.maximum(1.0, chi2 / np.maximum(n - 5, 1)), 1.0)
+        var = np.maximum(cov[:, 0, 0], 0.0) * scale + np.maximum(self._common_var(s, cov, beta), 0)
+        # (both ≥ 0 but for rounding on an ill-conditioned cell; 1 µm at least: σ is never 0)
+        return self._zref[s] + beta[:, 0], np.sqrt(np.maximum(var, 1e-12))
+
+    def _common_var(self, s: np.ndarray, cov: np.ndarray, beta: np.ndarray) -> np.ndarray:
+        """The variance (m²) the errors common to a ping's beams leave in the cells' depths.
+
+        The fit is linear: ``β = N⁻¹ b``, and an error ``e_p`` of ping ``p`` that moves each of
+        its soundings by ``f·e_p`` (and, for roll, its slopes by ``e_p``) moves ``b`` by
+        ``C_p e_p`` with ``C_p = Σ_{k∈p} w_k f_k X_k (+ Σ v_k h_k)``. For an AR(1) error in time
+        (1σ ``σ_e``, correlation time ``τ``) the depth's variance is
+        ``σ_e² · [N⁻¹ M N⁻¹]₀₀`` with ``M = Σ_p Σ_q exp(−|t_p − t_q|/τ) C_p C_qᵀ``, summed as the
+        pings come (:meth:`_ping_update`). The boat's horizontal error moves a sounding's depth
+        by the slope times it: its ``f`` is the fitted slope's norm, taken out of the sum.
+        """
+        c0 = cov[:, 0, :]  # row 0 of N⁻¹
+        quad = np.einsum("ki,kcij,kj->kc", c0, self._pm[s], c0)  # (cells, 4)
+        sig2 = np.append(self._ping_sig, self.horizontal_sigma_m) ** 2
+        sig2 = np.broadcast_to(sig2, quad.shape).copy()
+        sig2[:, _HORIZ] *= beta[:, 1] ** 2 + beta[:, 2] ** 2
+        return np.sum(sig2 * quad, axis=1)
 
 
 # --- reports -----------------------------------------------------------------------------------

@@ -17,7 +17,9 @@ def flat(depth_m):
     return Seabed(lambda x, y: np.full(np.shape(x), depth_m), LIMFJORD_ORIGIN, "flat")
 
 
-QUIET: dict[str, Any] = {"sigma_a_m": 1e-9, "sigma_b": 0.0, "flier_p": 0.0}
+#: No per-ping errors (heave, roll, sound speed): the sounder's own noise only.
+STILL: dict[str, Any] = {"heave_sigma_m": 0.0, "roll_sigma_rad": 0.0, "sound_speed_sigma": 0.0}
+QUIET: dict[str, Any] = {"sigma_a_m": 1e-9, "sigma_b": 0.0, "flier_p": 0.0, **STILL}
 
 
 @settings(max_examples=60, deadline=None)
@@ -53,7 +55,7 @@ def test_beams_hit_a_sloping_seabed_where_it_is():
 
 
 def test_noise_matches_the_data_sheet_and_outer_beams_are_noisier():
-    spec = SonarSpec(flier_p=0.0)
+    spec = SonarSpec(flier_p=0.0, **STILL)
     sonar, rng, sb = Sonar(spec), np.random.default_rng(11), flat(20.0)
     err = np.array([sonar.ping(0.1 * k, 0, 0, 0, 0, sb, rng).depth_m - 20.0 for k in range(3000)])
     rms = np.sqrt(np.mean(err**2, axis=0))  # per beam, 3000 pings: ±1.3 % (1σ)
@@ -75,7 +77,30 @@ def test_flier_rate_and_size():
     # 128 000 soundings at 0.5 %: 640 ± 25 expected.
     assert 560 <= fl.sum() <= 720
     assert np.all(np.abs(err[fl]) >= 0.2 * 10.0 - 1e-6) and np.all(np.abs(err[fl]) <= 7.0 + 1e-6)
-    assert np.abs(err[~fl]).max() < 6 * spec.sigma_m(10.0, math.radians(60))
+    assert np.abs(err[~fl]).max() < 6 * spec.tpu_sigma_m(10.0, math.radians(60))
+
+
+def test_per_ping_errors_are_common_to_the_beams_and_correlated_in_time():
+    """Heave, roll and sound speed: one draw a ping, shared by its beams, AR(1) between pings."""
+    spec = SonarSpec(flier_p=0.0, sigma_a_m=1e-4, sigma_b=0.0, sound_speed_tau_s=2.0)
+    sonar, rng, sb = Sonar(spec), np.random.default_rng(3), flat(10.0)
+    err = np.array([sonar.ping(0.1 * k, 0, 0, 0, 0, sb, rng).depth_m - 10.0 for k in range(6000)])
+    factors = spec.ping_factors(10.0, spec.angles_rad())  # (K, 3)
+    # Each ping's error is factors @ (e_h, e_r, e_c): solve it back from the 64 beams.
+    e, *_ = np.linalg.lstsq(factors, err.T, rcond=None)  # (3, pings)
+    sig, tau = spec.ping_sigmas()
+    np.testing.assert_allclose(e.std(axis=1), sig, rtol=0.15)  # 600 s over τ = 2 s: ±6 %
+    resid = err - (factors @ e).T
+    assert np.sqrt(np.mean(resid**2)) < 2e-4  # nothing else is common to the ping
+    lag = 10  # one second
+    for k in range(3):
+        r = np.corrcoef(e[k, lag:], e[k, :-lag])[0, 1]
+        assert r == pytest.approx(math.exp(-1.0 / tau[k]), abs=0.06)
+    # The total 1σ of one sounding: the data sheet's and the ping's together.
+    tpu = spec.tpu_sigma_m(10.0, spec.angles_rad())
+    assert np.all(tpu >= spec.sigma_m(10.0, spec.angles_rad()))
+    np.testing.assert_allclose(np.sqrt(np.mean(err**2, axis=0)), tpu, rtol=0.2)
+    assert tpu[32] == pytest.approx(math.hypot(0.03, 10.0 * 0.0007), rel=0.01)
 
 
 def test_tight_turns_drop_out_and_land_gives_no_bottom():
@@ -130,6 +155,9 @@ def test_ping_schedule_latency_temperature_and_determinism():
         {"latency_s": -0.01},
         {"flier_p": 0.9},
         {"sigma_a_m": 0.0, "sigma_b": 0.0},
+        {"heave_sigma_m": -0.01},
+        {"roll_tau_s": 0.0},
+        {"sound_speed_sigma": 0.2},
     ],
 )
 def test_spec_refuses_what_no_sounder_is(kw):

@@ -29,6 +29,8 @@ def seabed(fn, name="test"):
     return Seabed(fn, LIMFJORD_ORIGIN, name)
 
 
+#: No per-ping errors (heave, roll, sound speed): the sounder's own noise only.
+STILL = {"heave_sigma_m": 0.0, "roll_sigma_rad": 0.0, "sound_speed_sigma": 0.0}
 FLAT = seabed(lambda x, y: np.full(np.shape(x), 10.0), "flat")
 SLOPE = seabed(lambda x, y: 10.0 + 0.02 * x + 0.03 * y, "slope")  # 3.6 % down to the NNE
 
@@ -82,7 +84,7 @@ def test_georeference_starboard_of_the_heading():
     cell_m=st.sampled_from([1.0, 2.0, 5.0, 10.0]),
 )
 def test_a_sounding_under_the_boat_lands_in_its_cell_at_its_depth(x, y, heading, depth, cell_m):
-    spec = SonarSpec.single_beam(sigma_a_m=1e-6, sigma_b=0.0, flier_p=0.0)
+    spec = SonarSpec.single_beam(sigma_a_m=1e-6, sigma_b=0.0, flier_p=0.0, **STILL)
     sb = seabed(lambda xx, yy: np.full(np.shape(xx), depth))
     ping = Sonar(spec).ping(3.0, x, y, heading, 0.0, sb, np.random.default_rng(0))
     grid = OnboardGrid(cell_m, spec.sigma_m)
@@ -108,11 +110,11 @@ def test_multibeam_cells_across_the_swath():
 def test_fliers_are_rejected_on_board():
     spec = SonarSpec(flier_p=0.02)  # four times the default: 2 % of the soundings are gross
     cells, grid = survey(FLAT, spec)
-    err, _, hits = errors(cells, FLAT)
+    err, sigma, hits = errors(cells, FLAT)
     expected_fliers = 0.02 * grid.soundings
     assert grid.rejected >= 0.95 * expected_fliers  # some fliers are caught, some good ones too
     assert grid.rejected <= 1.3 * expected_fliers
-    assert np.abs(err[hits >= 5]).max() < 0.05  # no cell keeps a 2 m error
+    assert np.abs(err / sigma)[hits >= 5].max() < 4.5  # no cell keeps a 2 m flier's pull
     assert np.all([c.max_m < 10.5 and c.min_m > 9.5 for c, h in zip(cells, hits) if h >= 5])
 
 
@@ -129,9 +131,11 @@ def test_the_gridded_sigma_is_honest(sb):
     assert 0.85 <= np.sqrt(np.mean(z[ok] ** 2)) <= 1.2  # per cell too, not only the large σ
     # The few-hit cells the swath's edge grazed carry the slope prior's term: never overconfident.
     assert (~ok).sum() >= 5 and np.sqrt(np.mean(z[~ok] ** 2)) <= 1.2
-    # A well-covered cell's σ is the sounder's σ/√n: the spec's nadir 0.02 m at 10 m, a little more.
+    # A well-covered cell's σ does not fall as the sounder's σ/√n (0.02 m/√400 = 1 mm): the ping's
+    # common errors (3 cm of heave over 2 s, seen for the 2.5 s the boat takes over the cell) stay.
     well = hits > 300
-    assert 0.020 <= np.median(sigma[well] * np.sqrt(hits[well])) <= 0.025
+    assert 0.020 <= np.median(sigma[well]) <= 0.030
+    assert np.median(sigma[well] * np.sqrt(hits[well])) > 0.3
 
 
 def test_cells_close_when_the_boat_has_left_and_memory_is_bounded():
