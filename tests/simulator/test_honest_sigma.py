@@ -66,13 +66,15 @@ def survey(
     grid: OnboardGrid | None = None,
     know_position: bool = True,
     seabed: Seabed | None = None,
+    sensors: SensorParams | None = None,
+    stated_horizontal_sigma_m: float | None = None,
 ) -> Run:
     """Sail ``lines`` (alternate directions), ping the seabed, grid on board; all cell summaries."""
     spec = spec or SonarSpec()
     seabed = seabed or limfjord_seabed()
     sonar, rng = Sonar(spec), np.random.default_rng([seed, 1])
     grid = grid or OnboardGrid(CELL_M, spec=spec)
-    sensors = SensorParams()
+    sensors = sensors or SensorParams()
     suite = SensorSuite(1, sensors, np.random.default_rng([seed, 2]))
     out: list[CellSummary] = []
     t_s, pings, grid_s = 0.0, 0, 0.0
@@ -97,7 +99,11 @@ def survey(
                 nvx, nvy = (float(v) for v in nav.velocity[0])
                 nh = float(nav.theta[0])
                 if know_position:
-                    grid.horizontal_sigma_m = math.sqrt(float(nav.P[0, 0, 0]))
+                    grid.horizontal_sigma_m = (
+                        math.sqrt(float(nav.P[0, 0, 0]))
+                        if stated_horizontal_sigma_m is None
+                        else stated_horizontal_sigma_m
+                    )
                 nav_err.append((nx - x, ny - y))
             else:
                 nx, ny, nvx, nvy, nh = x, y, float(xdot[0, 0]), 0.0, heading
