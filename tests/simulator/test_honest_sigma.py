@@ -270,3 +270,16 @@ def test_without_the_pings_common_errors_the_cells_are_overconfident():
     run = survey(spec, lines=TEST_LINES[:2], nav_error=False, grid=naive)
     table = boat_table(run.cells)
     assert table["flat"]["ratio"] > 3.0 and table["flat"]["rms_sigma_m"] < 0.01
+
+
+def test_a_slope_turns_the_boats_horizontal_error_into_depth_error():
+    """GNSS that wanders (0.5 m, 30 s: the boat 0.4 m off): on the channel's walls that is a
+    depth error; the boat that states its position σ says so in the cell's σ."""
+    sensors = SensorParams(gnss_corr_time_s=30.0)
+    blind = boat_table(survey(lines=TEST_LINES[:4], sensors=sensors, know_position=False).cells)
+    grid = OnboardGrid(CELL_M, spec=SonarSpec(), horizontal_tau_s=30.0)
+    run = survey(lines=TEST_LINES[:4], sensors=sensors, stated_horizontal_sigma_m=0.5, grid=grid)
+    told = boat_table(run.cells)
+    assert float(np.sqrt(np.mean(run.nav_err_m**2))) > 0.3
+    assert blind["wall"]["rms_z"] > 1.6
+    assert 0.8 <= told["wall"]["rms_z"] <= 1.2 and 0.85 <= told["all"]["ratio"] <= 1.2
