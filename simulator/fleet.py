@@ -247,6 +247,7 @@ class SimFleet:
                     float(nav.theta[i]),
                 ),
                 core.boot_s,
+                float(np.sqrt(max(nav.P[i, 0, 0], 0.0))),
             )
             if report is not None:
                 core.queue_depth(report, t1)

@@ -72,7 +72,7 @@ class BoatSounder:
         self.seabed = seabed
         self.sonar = Sonar(spec)
         self.rng = np.random.default_rng([int(seed), self.sysid, 26])
-        self.grid = OnboardGrid(cell_m, sigma_model=spec.sigma_m)
+        self.grid = OnboardGrid(cell_m, spec=spec)
         self.cell_m = float(cell_m)
         where = {"lat_deg": origin.lat_deg, "lon_deg": origin.lon_deg, "alt_m": origin.alt_m}
         self.log = (
@@ -90,14 +90,17 @@ class BoatSounder:
         true_pose: tuple[float, float, float, float, float, float],
         nav_pose: tuple[float, float, float, float, float],
         boot_s: float,
+        nav_sigma_m: float = 0.0,
     ) -> DepthReport | None:
         """Ping over ``[t0_s, t1_s)`` and record what is ready by ``t1_s``.
 
         ``true_pose`` is ``(x_m, y_m, vx_mps, vy_mps, heading_rad, yaw_rate_radps)`` at ``t0_s``
         (local ENU, ENU yaw), ``nav_pose`` the boat's belief ``(x_m, y_m, vx_mps, vy_mps,
-        heading_rad)`` then; ``boot_s`` is when the boat's clock started (s). Returns the cells
+        heading_rad)`` then, ``nav_sigma_m`` its own 1σ position uncertainty (m: on a slope it is
+        depth error too); ``boot_s`` is when the boat's clock started (s). Returns the cells
         closed by ``t1_s`` with the nadir depth (None: nothing closed).
         """
+        self.grid.horizontal_sigma_m = max(float(nav_sigma_m), 0.0)
         x, y, vx, vy, heading, yaw_rate = true_pose
         nx, ny, nvx, nvy, nheading = nav_pose
         for t in self.sonar.ping_times(t0_s, t1_s):

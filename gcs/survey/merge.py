@@ -523,7 +523,10 @@ def grid_log(
     """Grid a log's re-georeferenced records with the boat's gridder (:class:`OnboardGrid`, its
     settings, ``spec``'s noise model): ``chunk_s`` of pings at a time in time order, polled on
     the log's clock after each, flushed at the end."""
-    grid = OnboardGrid(cell_m, sigma_model=spec.sigma_m)
+    # The boat's gridder with the sonar's whole uncertainty model (per-beam noise and the errors a
+    # ping's beams share), and the smoothed track's horizontal σ, chunk by chunk, as the slope's
+    # share of a cell's depth error.
+    grid = OnboardGrid(cell_m, spec=spec)
     rec = regeo.records
     cells: list[CellSummary] = []
     if rec.size:
@@ -535,6 +538,7 @@ def grid_log(
         for hi in [*np.unique(cuts).tolist(), t.size]:
             if hi <= lo:
                 continue
+            grid.horizontal_sigma_m = float(np.sqrt(np.mean(regeo.sigma_h_m[lo:hi] ** 2)))
             grid.add(rec[lo:hi])
             cells.extend(grid.poll(int(t[hi - 1])))
             lo = hi

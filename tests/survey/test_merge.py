@@ -45,6 +45,11 @@ from tests.survey.synthetic import (
 
 GEO = GeoOrigin(ORIGIN["lat_deg"], ORIGIN["lon_deg"])
 
+#: A sonar on a steady platform: no errors that a ping's beams share (heave, roll, sound speed),
+#: so the bounds below are the gridder's and the geometry's own (with them, a cell's depth is
+#: honest to its ~3 cm σ: tests/simulator/test_honest_sigma.py).
+STEADY = {"heave_sigma_m": 0.0, "roll_sigma_rad": 0.0, "sound_speed_sigma": 0.0}
+
 
 def _line_track(heading_rad: float, t_s=None, x0=100.0, y0=50.0, speed=2.0, sigma=0.1) -> Track:
     """A noise-free track on a straight line (the vessel's clock from 0 s), σ ``sigma`` m."""
@@ -213,7 +218,9 @@ def test_the_final_grid_is_the_plane_fit_at_the_cells_centre_not_the_cells_mean(
     the slope at its centre (the contract of dialect.soundings); the soundings' mean in the cell
     is off by slope × the centroid's offset where the swath grazes the cell."""
     seabed = _Plane()
-    quiet = SonarSpec(sigma_a_m=1e-6, sigma_b=0.0, flier_p=0.0, footprint_rad=0.0)
+    quiet = SonarSpec(
+        sigma_a_m=1e-6, sigma_b=0.0, flier_p=0.0, footprint_rad=0.0, **STEADY
+    )  # fmt: skip
     sonar, rng = Sonar(quiet), np.random.default_rng(0)
     recs = []
     for t in sonar.ping_times(0.0, 40.0):
@@ -221,7 +228,7 @@ def test_the_final_grid_is_the_plane_fit_at_the_cells_centre_not_the_cells_mean(
         ping = sonar.ping(t, float(x[0]), float(y[0]), h, 0.0, seabed, rng)
         recs.append(ping_records(T0_MS + round(t * 1e3), ping, x[0], y[0], h, quiet.draft_m))
     regeo = regeoreference(np.concatenate(recs), _truth_track(np.arange(-1.0, 41.0, 0.2)))
-    g = grid_log(regeo, SonarSpec())  # gridded with the data sheet's noise model
+    g = grid_log(regeo, SonarSpec(**STEADY))  # gridded with the data sheet's noise model
     assert g.counts["rejected_fliers"] == 0 and g.counts["gridded"] == regeo.records.size
     cx, cy = (g.i + 0.5) * 5.0, (g.j + 0.5) * 5.0
     well = (g.hits >= 20) & (g.sigma_m < 0.05)  # a grazed cell's slope is held by the prior
@@ -236,11 +243,13 @@ def test_the_final_grid_is_the_plane_fit_at_the_cells_centre_not_the_cells_mean(
         np.bincount(flat[ok], minlength=g.i.size), 1
     )
     mean_err = mean - seabed.depth_m(cx, cy)
-    # Measured: 132 of 143 cells well determined; the plane's max error 0.0034 m there (the
+    # Measured (a plane fit then): 132 of 143 cells well determined; max error 0.0034 m there (the
     # weak slope prior's pull at a line's ends), the mean's 0.137 m (rms 0.028 m); |error| at
     # most 0.60 σ over every cell.
     assert well.sum() >= 120
-    assert np.max(np.abs(err[well])) < 0.006, np.max(np.abs(err[well]))
+    # (the gridder's quadratic fit with its curvature prior: at most 0.0101 m measured, in two
+    # cells at a line's end; the rest under 2 mm)
+    assert np.max(np.abs(err[well])) < 0.015, np.max(np.abs(err[well]))
     assert np.max(np.abs(mean_err[well])) > 0.1, np.max(np.abs(mean_err[well]))
     # where the prior holds a grazed cell's slope, its σ says so
     assert np.all(np.abs(err) < g.sigma_m), np.max(np.abs(err) / g.sigma_m)
@@ -385,7 +394,9 @@ def test_a_boats_log_of_real_sonar_pings_merges_to_the_seabed(tmp_path: Path) ->
     merge grids them with the boat's gridder on the fused track."""
     seabed = limfjord_seabed(GEO)
     tlog = write_tlog(tmp_path / "run.tlog", (1,), seconds=60.0)
-    snd = write_sonar_log(tmp_path / "boat1.snd", seabed, 1, offset_xy=(2.0, -1.0))
+    snd = write_sonar_log(
+        tmp_path / "boat1.snd", seabed, 1, offset_xy=(2.0, -1.0), spec=SonarSpec(**STEADY)
+    )
     fig = merge([snd], tlog, tmp_path / "out")
     (b1,) = fig["logs"]
     assert b1["soundings"] == b1["placed"] == 560 * 64 and b1["cut_bytes"] == 0
@@ -426,7 +437,10 @@ def test_two_boats_over_the_same_cells_combine_and_their_sigma_shrinks(tmp_path:
     seabed = limfjord_seabed(GEO)
     tlog = write_tlog(tmp_path / "run.tlog", (1, 2), seconds=60.0, spacing_m=10.0)
     logs = [
-        write_sonar_log(tmp_path / f"b{k}.snd", seabed, k, spacing_m=10.0, seed=7) for k in (1, 2)
+        write_sonar_log(
+            tmp_path / f"b{k}.snd", seabed, k, spacing_m=10.0, seed=7, spec=SonarSpec(**STEADY)
+        )
+        for k in (1, 2)
     ]
     area = box(60.0, -40.0, 260.0, 90.0)
     both = merge(logs, tlog, tmp_path / "both", area=area)
