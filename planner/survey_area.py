@@ -260,10 +260,59 @@ def _strip_lines(
     return out
 
 
+def holiday_lines(
+    cells_xy_m: np.ndarray,
+    cell_m: float,
+    heading_rad: float,
+    spacing_m: float,
+    extend_m: float = 10.0,
+    min_length_m: float = 15.0,
+) -> np.ndarray:
+    """Infill lines over one holiday: nadir over its cells, along the survey's ``heading_rad``.
+
+    The holiday's cell centres ``cells_xy_m`` (N, 2; local ENU, m) are taken into the lines'
+    frame (along ``u = (cos h, sin h)``, across ``v = (-sin h, cos h)``). Its across extent,
+    cells included, gets ``ceil(width / spacing_m)`` rows centred on it, ``spacing_m`` apart (one
+    row for a holiday narrower than a line's spacing: a gap between two swaths is infilled by
+    one line down its middle, not by re-running either neighbour). Each row spans the cells
+    within half a spacing of it, from the first cell's edge less ``extend_m`` to the last one's
+    plus ``extend_m`` (the straight run-in and run-out the sounder needs to map its ends), at
+    least ``min_length_m`` long (centred). Returns the lines' ends, shape (K, 2, 2), local ENU m,
+    each running along +u; the caller clips them to the water.
+    """
+    xy = np.asarray(cells_xy_m, float).reshape(-1, 2)
+    if not len(xy):
+        return np.empty((0, 2, 2))
+    for name, value in (("cell_m", cell_m), ("spacing_m", spacing_m)):
+        if not (math.isfinite(value) and value > 0):
+            raise PlannerInputError(f"{name} = {value!r} must be finite and > 0")
+    if not (math.isfinite(extend_m) and extend_m >= 0 and math.isfinite(min_length_m)):
+        raise PlannerInputError(f"extend_m = {extend_m!r}, min_length_m = {min_length_m!r}")
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    along = xy[:, 0] * c + xy[:, 1] * s
+    across = -xy[:, 0] * s + xy[:, 1] * c
+    n0, n1 = float(across.min()) - 0.5 * cell_m, float(across.max()) + 0.5 * cell_m
+    count = max(1, math.ceil((n1 - n0) / spacing_m - 1e-9))
+    rows = 0.5 * (n0 + n1) + (np.arange(count) - 0.5 * (count - 1)) * spacing_m
+    out = []
+    for y in rows.tolist():
+        mine = np.abs(across - y) <= 0.5 * spacing_m + 1e-9
+        if not mine.any():
+            continue
+        a0 = float(along[mine].min()) - 0.5 * cell_m - extend_m
+        a1 = float(along[mine].max()) + 0.5 * cell_m + extend_m
+        if a1 - a0 < min_length_m:
+            mid = 0.5 * (a0 + a1)
+            a0, a1 = mid - 0.5 * min_length_m, mid + 0.5 * min_length_m
+        out.append([[c * a0 - s * y, s * a0 + c * y], [c * a1 - s * y, s * a1 + c * y]])
+    return np.asarray(out, float).reshape(-1, 2, 2)
+
+
 __all__ = [
     "MIN_LINE_M",
     "Region",
     "SurveyLines",
+    "holiday_lines",
     "line_spacing_m",
     "min_width_heading_rad",
     "plan_lines",

@@ -2,11 +2,18 @@
 dropped.
 
 The GCS gets a ``[survey]`` table (the bundled ``limfjord`` area, every demo boat) and a state DB
-instead of missions. The last boat runs in a process of its own (``sim_drop``), stopped once the
-survey is :data:`DROP_AT` covered: the GCS sees it lost and gives its lines to the others. The
-survey's progress is read from the GCS's state DB (its survey record, what a restarted GCS would
-resume from); the run ends when every line is done. At the end :func:`write_report` writes the
-coverage map (``survey.png``) and the figures (``survey.json``) of the final record.
+instead of missions. Its lines are spaced for the boats' sonar over the prior chart, as a
+hydrographer plans them (:func:`planning_swath_m`): the swath a 120° multibeam covers over the
+:data:`PLANNING_DEPTH_QUANTILE` shallow quantile of the seabed's depth over the area (the seabed
+file is the chart the operator has), less the transducer's draft, with :data:`OVERLAP` of it shared
+by neighbouring lines, the margin for the boats' cross-track error; the shallower rest (a shoal)
+leaves holidays that the desk infills. The last boat runs in a process of its own (``sim_drop``),
+stopped once the survey is :data:`DROP_AT` covered: the GCS sees it lost and gives its lines to the
+others. The survey's progress is read from the GCS's state DB (its survey record, what a restarted
+GCS would resume from); the run ends when the survey is complete (the target share of its
+surveyable cells compliant, :attr:`gcs.survey.book.SurveyBook.complete`). At the end
+:func:`write_report` writes the coverage map (``survey.png``) and the figures (``survey.json``) of
+the final record.
 """
 
 from __future__ import annotations
@@ -22,12 +29,51 @@ SURVEY_ID = "demo"
 DROP_AT = 0.5
 #: How long a boat is lost before its lines move, simulated s: the demo's boats share one loaded
 #: machine with everything else, and short silences are not drop-outs.
-REALLOCATE_AFTER_S = 30.0
+REALLOCATE_AFTER_S = 60.0
+#: Lines are planned for the swath over this quantile of the area's depth (m): 5 % of the area is
+#: shallower (a shoal's flanks), and gets infill; planning for the shoal's top would double the
+#: lines everywhere else.
+PLANNING_DEPTH_QUANTILE = 0.05
+#: Neighbouring swaths share this fraction: (swath - spacing) / 2 ≈ 2.4 m a side at 7 m, about
+#: twice the boats' cross-track RMS on a line.
+OVERLAP = 0.2
+#: The planning grid's step over the area, m (the live grid's cell).
+PLANNING_STEP_M = 5.0
+
+
+def planning_swath_m(cfg: DemoConfig) -> tuple[float, float]:
+    """The survey's swath (m) and the planning depth (m) it is computed for: the boats' multibeam
+    (:class:`simulator.sonar.SonarSpec`'s swath angle and draft) over the seabed's
+    :data:`PLANNING_DEPTH_QUANTILE` depth over the survey area."""
+    import numpy as np
+    import shapely
+
+    from gcs.core import CoreConfig
+    from planner.survey_area import swath_from_depth_m
+    from planner.survey_io import load_area
+    from simulator.sonar import SonarSpec
+
+    from .bathymetry import seabed_of
+
+    origin = CoreConfig().origin  # the demo's GCS config keeps the core's origin
+    area = load_area("limfjord", origin).area
+    x0, y0, x1, y1 = area.bounds
+    gx, gy = np.meshgrid(
+        np.arange(x0, x1, PLANNING_STEP_M) + 0.5 * PLANNING_STEP_M,
+        np.arange(y0, y1, PLANNING_STEP_M) + 0.5 * PLANNING_STEP_M,
+    )
+    inside = shapely.contains_xy(area, gx, gy)
+    depth = seabed_of(cfg, origin).depth_m(gx[inside], gy[inside])
+    depth = depth[np.isfinite(depth)]
+    spec = SonarSpec()
+    plan_depth = float(np.quantile(depth, PLANNING_DEPTH_QUANTILE))
+    return swath_from_depth_m(max(plan_depth - spec.draft_m, 0.5), spec.swath_rad), plan_depth
 
 
 def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
     """The GCS config's survey part: its top-level keys (a state DB) and its ``[survey]`` table."""
     vessels = ", ".join(str(v) for v in range(1, cfg.boats + 1))
+    swath_m, _ = planning_swath_m(cfg)
     return (
         ['state_db = "gcs.db"'],
         [
@@ -35,8 +81,8 @@ def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
             'area = "limfjord"',
             f"vessels = [{vessels}]",
             f'id = "{SURVEY_ID}"',
-            "swath_m = 40.0",
-            "overlap = 0.1",
+            f"swath_m = {swath_m:.2f}",
+            f"overlap = {OVERLAP}",
             'policy = "auto"',
             f"reallocate_after_s = {REALLOCATE_AFTER_S}",
             "",
@@ -115,4 +161,14 @@ def write_report(cfg: DemoConfig, log) -> dict | None:
     return fig
 
 
-__all__ = ["DROP_AT", "SURVEY_ID", "SurveyWatch", "gcs_config_lines", "read_book", "write_report"]
+__all__ = [
+    "DROP_AT",
+    "OVERLAP",
+    "PLANNING_DEPTH_QUANTILE",
+    "SURVEY_ID",
+    "SurveyWatch",
+    "gcs_config_lines",
+    "planning_swath_m",
+    "read_book",
+    "write_report",
+]

@@ -18,20 +18,41 @@ I/O or reads a clock: the caller feeds positions and says when to update.
 
 **With soundings** (:meth:`SurveyBook.add_soundings`: the boats' cell summaries, into the
 survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for full coverage
-(Exclusive, Special, 1a), the data decide instead of the track: a line's state comes from the
-grid cells whose centres lie in its cell, ``covered`` being their compliant share, ``done`` when
-no more than :data:`DONE_HOLIDAY_FRACTION` of them lack compliant data, and its holidays the
-stretches along it (cells merged when less than two cells apart) of cells without compliant
-data: :meth:`remaining` re-queues them as sub-lines along the survey's own line direction, which
-is the infill :meth:`allocate` gives the boats by the same makespan allocation. Coverage is the
-grid's compliant share, holidays its holiday polygons, and the survey is complete once that share
-reaches ``target_coverage`` (or nothing a boat can reach is left). A survey without a sounding
-(stock boats without a sonar) keeps the track-based coverage above.
+(Exclusive, Special, 1a), the data decide instead of the track (:attr:`SurveyBook.by_data`):
+
+- **Surveyable cells.** The area's cells whose centre a sounder can reach: within half a swath
+  of the sailable water (the water shrunk by the run-out and half the clearance, where lines and
+  infill may run). Cells beyond (a shore the area reaches, an exclusion zone's margin) are
+  counted (:meth:`SurveyBook.figures`: ``unreachable_cells``), never sailed for, and left out of
+  the lines' states and of completion; :meth:`coverage` stays the compliant share of *all* the
+  area's cells (the issue's figure), :meth:`surveyable_coverage` is that of the surveyable ones.
+- **Line states** come from the surveyable grid cells whose centres lie in a line's cell:
+  ``covered`` their compliant share, ``done`` when no more than :data:`DONE_HOLIDAY_FRACTION` of
+  them lack compliant data, its holidays the stretches along it of cells without.
+- **Infill** is planned over the holidays themselves (:meth:`plan_infill`): the surveyable cells
+  without compliant data, less those *held* (the cells of a line, or of an infill line, whose
+  owner is still sailing its route: its cells are still on their way over the radio, and its
+  owner may yet pass them), grouped 8-connected; each group gets lines along the survey's
+  heading with nadir over it (:func:`planner.survey_area.holiday_lines`), clipped to the
+  sailable water. A group of fewer than :data:`MIN_INFILL_CELLS` cells is *too small* (a lone
+  cell a flag or a thin swath edge left: sailing for it costs two turns and rarely mends it);
+  one that yields no sailable line is *unreachable*; a cell infilled
+  :data:`MAX_INFILL_TRIES` times and still not compliant is *abandoned*. All three are counted
+  in :attr:`infill_stats` and stay holidays in the report; none is sailed for again.
+- :meth:`allocate_infill` gives the infill, at most :data:`MAX_INFILL_LINES_PER_BOAT` lines a
+  boat (largest holidays first), to the *idle* boats named only, by the planner's makespan
+  allocation, and never touches a busy boat's route. :meth:`allocate` (the first plan, a boat
+  lost or back) gives everyone the untouched lines whole and infill over every other holiday.
+- **Complete** once the surveyable compliant share reaches ``target_coverage``, or nothing a
+  boat can reach is left to sail (every holiday left is too small, unreachable or abandoned).
+
+A survey without a sounding (stock boats without a sonar) keeps the track-based coverage above.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -40,7 +61,7 @@ from shapely.geometry import Polygon
 
 from planner.limits import VehicleLimits
 from planner.survey_alloc import Boat, allocate
-from planner.survey_area import MIN_LINE_M, Region, SurveyLines, run_out_m
+from planner.survey_area import MIN_LINE_M, Region, SurveyLines, holiday_lines, run_out_m
 from planner.survey_cover import cross_track_stats, line_cells, line_coverage, swath_footprint
 
 from ..errors import GridError, SurveyError
@@ -70,6 +91,15 @@ TRACK_MAX_CURVATURE_1PM = 0.01
 #: Track points kept before the new ones when the footprint is extended (the curvature estimate
 #: looks 10 m back), so a straight run crossing two updates maps without a seam.
 CONTEXT_POINTS = 16
+#: A holiday of fewer cells than this is too small to sail for (counted, reported).
+MIN_INFILL_CELLS = 2
+#: A cell infilled this many times and still without compliant data is abandoned (counted).
+MAX_INFILL_TRIES = 2
+#: One round of infill gives a boat at most this many lines (largest holidays first): the rest
+#: waits for the next round, when the grid has what these lines mapped.
+MAX_INFILL_LINES_PER_BOAT = 4
+#: Why a cell is no longer infilled (:attr:`SurveyBook.infill_stats`).
+GIVEN_UP = ("unreachable", "abandoned")
 
 
 @dataclass
@@ -145,11 +175,32 @@ class SurveyBook:
         #: The live bathymetry grid, made on the first soundings (their lattice's cell size).
         self.grid: LiveGrid | None = None
         self._grid_cells: list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+        #: Where a sounder on the sailable water reaches: half a swath beyond it.
+        self._reach = self._sailable.buffer(0.5 * lines.swath_m).intersection(area)
+        self._surveyable: np.ndarray | None = None  # over the grid's layers
+        #: Infill lines given (ids ``i001``...): owner, order, state ``running`` or ``done``.
+        self.infill: dict[str, Line] = {}
+        self.infill_stats: dict[str, float] = {
+            "rounds": 0,
+            "lines": 0,
+            "length_m": 0.0,
+            "too_small": 0,
+            "too_small_cells": 0,
+            "unreachable": 0,
+            "unreachable_cells": 0,
+            "abandoned_cells": 0,
+        }
+        self._tries: dict[tuple[int, int], int] = {}  # cell -> infill lines given over it
+        self._given_up: dict[tuple[int, int], str] = {}  # cell -> one of GIVEN_UP
+        self._planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # plan id -> its cells
 
     # ------------------------------------------------------------- allocation
     def remaining(self) -> SurveyLines | None:
         """What is left to sail: pending lines whole, the holidays of partial ones as sub-lines
-        (ids ``<line>/<k>``); None when every line is done."""
+        (ids ``<line>/<k>``); with the grid deciding, infill over the holidays instead
+        (:meth:`plan_infill`, ids ``h<k>``); None when nothing is left."""
+        if self.by_data:
+            return self._remaining_by_data()
         ids, xy, rows = [], [], []
         for i, lid in enumerate(self.lines.ids):
             ln = self.book[lid]
@@ -194,36 +245,176 @@ class SurveyBook:
             self.lines.heading_rad,
         )
 
-    def _sailable_spans(
-        self, p0: np.ndarray, p1: np.ndarray
-    ) -> list[tuple[np.ndarray, np.ndarray]]:
-        cut = self._sailable.intersection(shapely.LineString([p0, p1]))
-        out = []
-        for g in getattr(cut, "geoms", [cut]):
-            if isinstance(g, shapely.LineString) and g.length > 0:
-                c = np.asarray(g.coords)
-                out.append((c[0], c[-1]) if np.dot(c[-1] - c[0], p1 - p0) >= 0 else (c[-1], c[0]))
-        return out
+    def _remaining_by_data(self) -> SurveyLines | None:
+        """Untouched lines whole (the plan's rows), infill over every other holiday."""
+        whole = [
+            i
+            for i, lid in enumerate(self.lines.ids)
+            if self.book[lid].state != "done" and self.book[lid].covered <= 0.01
+        ]
+        infill = self.plan_infill(set(), skip=[self.lines.ids[i] for i in whole], cap=None)
+        if not whole and infill is None:
+            return None
+        part = self.lines.subset(whole)
+        if infill is None:
+            return part
+        return SurveyLines(
+            part.ids + infill.ids,
+            np.concatenate([part.xy_m.reshape(-1, 2, 2), infill.xy_m]),
+            np.concatenate([part.row, infill.row]),
+            self.lines.swath_m,
+            self.lines.spacing_m,
+            self.lines.heading_rad,
+        )
 
-    def allocate(self, boats: dict[int, tuple[float, ...]]) -> list[Assignment]:
-        """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or
-        ``(x_m, y_m, heading_rad)``, local ENU), balancing makespan; a boat already on a line, its
-        way, carries on along it.
+    # ------------------------------------------------------------- infill
+    def surveyable(self, lay) -> np.ndarray:
+        """The surveyable cells (module docstring) over the grid's ``lay`` (GridLayers)."""
+        if self._surveyable is None or self._surveyable.shape != lay.in_area.shape:
+            x, y = np.meshgrid(lay.x_m(), lay.y_m())
+            self._surveyable = lay.in_area & shapely.contains_xy(self._reach, x, y)
+        return self._surveyable
+
+    def surveyable_coverage(self) -> float:
+        """Compliant share of the surveyable cells (0..1; the footprint's share without data)."""
+        if not self.by_data:
+            return self.coverage()
+        assert self.grid is not None
+        lay = self.grid.layers()
+        surv = self.surveyable(lay)
+        n = int(surv.sum())
+        return float((lay.ok & surv).sum() / n) if n else 1.0
+
+    def _held(self, busy: set[int], skip: Collection[str] = ()) -> Region | Polygon:
+        """Where cells are held (module docstring): the cells of the lines (not done) and infill
+        lines (running) of the ``busy`` boats, and of the lines ``skip``."""
+        parts = [
+            self._cells[self._index[lid]]
+            for lid, ln in self.book.items()
+            if lid in skip or (ln.state != "done" and ln.vessel in busy)
+        ]
+        for ln in self.infill.values():
+            if ln.state == "running" and ln.vessel in busy:
+                parts.append(
+                    shapely.LineString(ln.xy_m).buffer(0.5 * self.lines.spacing_m, cap_style="flat")
+                )
+        return shapely.union_all(parts) if parts else Polygon()
+
+    def plan_infill(
+        self, busy: set[int], skip: Collection[str] = (), cap: int | None = None
+    ) -> SurveyLines | None:
+        """Infill lines over the holidays nobody holds (module docstring), ids ``h<k>``, the
+        largest holidays first and at most ``cap`` lines; None when there is none. Updates the
+        counts of too small, unreachable and abandoned holidays in :attr:`infill_stats`."""
+        if not self.by_data:
+            return None
+        from scipy import ndimage
+
+        assert self.grid is not None
+        lay = self.grid.layers()
+        c = lay.cell_m
+        bad = self.surveyable(lay) & ~lay.ok
+        rows, cols = np.nonzero(bad)
+        gi, gj = lay.i0 + cols, lay.j0 + rows
+        x, y = (gi + 0.5) * c, (gj + 0.5) * c
+        held = self._held(busy, skip)
+        drop = shapely.contains_xy(held, x, y) if not held.is_empty else np.zeros(len(x), bool)
+        for k in np.flatnonzero(~drop).tolist():
+            if (int(gi[k]), int(gj[k])) in self._given_up:
+                drop[k] = True
+        bad[rows[drop], cols[drop]] = False
+        labels, count = ndimage.label(bad, structure=np.ones((3, 3), bool))
+        small = small_cells = 0
+        ids: list[str] = []
+        xy: list[np.ndarray] = []
+        planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        if count:
+            r_all, q_all = np.nonzero(labels)
+            lab_all = labels[r_all, q_all]
+            by = np.argsort(lab_all, kind="stable")
+            groups = np.split(by, np.flatnonzero(np.diff(lab_all[by])) + 1)
+            for g in sorted(groups, key=len, reverse=True):
+                r, q = r_all[g], q_all[g]
+                ci, cj = lay.i0 + q, lay.j0 + r
+                if len(r) < MIN_INFILL_CELLS:
+                    small, small_cells = small + 1, small_cells + len(r)
+                    continue
+                ends = holiday_lines(
+                    np.column_stack([(ci + 0.5) * c, (cj + 0.5) * c]),
+                    c,
+                    self.lines.heading_rad,
+                    self.lines.spacing_m,
+                    REQUEUE_EXTEND_M,
+                    MIN_REQUEUE_M,
+                )
+                got = [
+                    (p0, p1)
+                    for a, b in ends
+                    for p0, p1 in self._sailable_spans(a, b)
+                    if float(np.hypot(*(p1 - p0))) >= MIN_REQUEUE_M
+                ]
+                if not got:  # no line a boat can sail maps it: reported, never tried again
+                    for cell in zip(ci.tolist(), cj.tolist()):
+                        self._given_up[cell] = "unreachable"
+                    self.infill_stats["unreachable"] += 1
+                    continue
+                for p0, p1 in got:
+                    lid = f"h{len(ids) + 1}"
+                    ids.append(lid)
+                    xy.append(np.stack([p0, p1]))
+                    planned[lid] = (ci, cj)
+        given_up = list(self._given_up.values())
+        self.infill_stats.update(
+            too_small=small,
+            too_small_cells=small_cells,
+            unreachable_cells=given_up.count("unreachable"),
+            abandoned_cells=given_up.count("abandoned"),
+        )
+        if cap is not None:
+            ids, xy = ids[:cap], xy[:cap]
+        self._planned = {lid: planned[lid] for lid in ids}
+        if not ids:
+            return None
+        a = np.asarray(xy)
+        u = np.array([math.cos(self.lines.heading_rad), math.sin(self.lines.heading_rad)])
+        across = (a.mean(axis=1) @ np.array([-u[1], u[0]])) / self.lines.spacing_m
+        return SurveyLines(
+            tuple(ids),
+            a,
+            across,
+            self.lines.swath_m,
+            self.lines.spacing_m,
+            self.lines.heading_rad,
+        )
+
+    def allocate_infill(
+        self, boats: Mapping[int, tuple[float, ...]], busy: set[int]
+    ) -> list[Assignment]:
+        """Give infill over the holidays nobody holds to the idle ``boats`` (vessel id →
+        position, as :meth:`allocate`), by makespan among them only: the ``busy`` boats' routes
+        and the cells they hold are left alone. The boats given nothing are not in the result.
 
         Raises
         ------
         SurveyError
-            No boat, or the planner cannot plan the routes (its message).
+            The planner cannot plan the routes (its message).
         """
         if not boats:
-            raise SurveyError(f"survey {self.survey_id}: no boat to sail what is left")
-        left = self.remaining()
-        for ln in self.book.values():
-            if ln.state != "done":
-                ln.vessel, ln.order = None, -1
-        self.boats = set(boats)
+            return []
+        for ln in self.infill.values():  # what the idle boats sailed is behind them
+            if ln.vessel in boats:
+                ln.state = "done"
+        left = self.plan_infill(set(busy) - set(boats), cap=MAX_INFILL_LINES_PER_BOAT * len(boats))
         if left is None:
             return []
+        out = self._plan(left, boats)
+        self.infill_stats["rounds"] += 1
+        self.boats |= {a.vessel for a in out}
+        return out
+
+    def _plan(self, left: SurveyLines, boats: Mapping[int, tuple[float, ...]]) -> list[Assignment]:
+        """``left`` allocated to ``boats`` by the planner; infill ids (``h<k>``) become infill
+        lines of the book (``i<n>``), each of their cells counted once more tried."""
         from planner.errors import PlannerError
 
         try:
@@ -244,22 +435,82 @@ class SurveyBook:
             raise SurveyError(f"survey {self.survey_id}: cannot plan what is left: {exc}") from exc
         out = []
         for b in plan.boats:
-            ids = tuple(left.ids[v.line] for v in b.visits)
-            for k, lid in enumerate(ids):
+            ids = []
+            for k, v in enumerate(b.visits):
+                lid = left.ids[v.line]
+                if lid in self._planned:
+                    ids.append(self._give_infill(lid, left.xy_m[v.line], b.vessel, k))
+                    continue
+                ids.append(lid)
                 ln = self.book[lid.split("/")[0]]
                 if ln.vessel is None:
                     ln.vessel, ln.order = b.vessel, k
             if b.path is not None:
                 out.append(
-                    Assignment(b.vessel, np.asarray(b.path.waypoints_xy_m), ids, b.duration_s)
+                    Assignment(
+                        b.vessel, np.asarray(b.path.waypoints_xy_m), tuple(ids), b.duration_s
+                    )
                 )
-        self.boats = {a.vessel for a in out}
+        return out
+
+    def _give_infill(self, plan_id: str, xy_m: np.ndarray, vessel: int, order: int) -> str:
+        lid = f"i{len(self.infill) + 1:03d}"
+        self.infill[lid] = Line(lid, np.asarray(xy_m, float).copy(), vessel, order, "running")
+        ci, cj = self._planned[plan_id]
+        for cell in zip(ci.tolist(), cj.tolist()):
+            n = self._tries[cell] = self._tries.get(cell, 0) + 1
+            if n >= MAX_INFILL_TRIES:  # past this line, the cell is not sailed for again
+                self._given_up.setdefault(cell, "abandoned")
+        self.infill_stats["lines"] += 1
+        self.infill_stats["length_m"] = round(
+            self.infill_stats["length_m"] + float(np.hypot(*(xy_m[1] - xy_m[0]))), 1
+        )
+        return lid
+
+    def _sailable_spans(
+        self, p0: np.ndarray, p1: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        cut = self._sailable.intersection(shapely.LineString([p0, p1]))
+        out = []
+        for g in getattr(cut, "geoms", [cut]):
+            if isinstance(g, shapely.LineString) and g.length > 0:
+                c = np.asarray(g.coords)
+                out.append((c[0], c[-1]) if np.dot(c[-1] - c[0], p1 - p0) >= 0 else (c[-1], c[0]))
+        return out
+
+    def allocate(self, boats: Mapping[int, tuple[float, ...]]) -> list[Assignment]:
+        """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or
+        ``(x_m, y_m, heading_rad)``, local ENU), balancing makespan; a boat already on a line, its
+        way, carries on along it.
+
+        Raises
+        ------
+        SurveyError
+            No boat, or the planner cannot plan the routes (its message).
+        """
+        if not boats:
+            raise SurveyError(f"survey {self.survey_id}: no boat to sail what is left")
+        left = self.remaining()
+        for ln in self.book.values():
+            if ln.state != "done":
+                ln.vessel, ln.order = None, -1
+        for ln in self.infill.values():  # replanned: what was given is behind, or in `left`
+            ln.state = "done"
+        self.boats = set(boats)
+        if left is None:
+            return []
+        out = self._plan(left, boats)
+        # with the grid deciding, a boat given nothing now stays: it is asked for infill when
+        # the busy boats free the cells they hold
+        self.boats = set(boats) if self.by_data else {a.vessel for a in out}
         return out
 
     def lines_of(self, vid: int) -> list[str]:
         """Line ids (not done) that boat ``vid`` holds, in its order."""
         mine = [ln for ln in self.book.values() if ln.vessel == vid and ln.state != "done"]
-        return [ln.line_id for ln in sorted(mine, key=lambda ln: ln.order)]
+        ids = [ln.line_id for ln in sorted(mine, key=lambda ln: ln.order)]
+        fill = [ln for ln in self.infill.values() if ln.vessel == vid and ln.state == "running"]
+        return ids + [ln.line_id for ln in sorted(fill, key=lambda ln: ln.order)]
 
     # ------------------------------------------------------------- tracking
     def observe(self, vid: int, x_m: float, y_m: float) -> None:
@@ -320,7 +571,8 @@ class SurveyBook:
                 jj = np.arange(math.floor(y0 / c), math.floor(y1 / c) + 1)
                 gi, gj = (g.ravel() for g in np.meshgrid(ii, jj))
                 x, y = (gi + 0.5) * c, (gj + 0.5) * c
-                inside = shapely.contains_xy(cell, x, y)
+                # the surveyable cells only: a cell no sounder reaches never holds a line back
+                inside = shapely.contains_xy(cell, x, y) & shapely.contains_xy(self._reach, x, y)
                 u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
                 s = (x[inside] - a[0]) * u[0] + (y[inside] - a[1]) * u[1]
                 out.append((gi[inside].astype(np.int64), gj[inside].astype(np.int64), s))
@@ -456,8 +708,12 @@ class SurveyBook:
         report; the unsailed end of a line its owner is still on is no holiday yet)."""
         if all(ln.state == "done" for ln in self.book.values()):
             return True
-        if self.by_data and self.coverage() >= self.target_coverage:
-            return True
+        if self.by_data:
+            if self.surveyable_coverage() >= self.target_coverage:
+                return True
+            return not any(ln.state == "running" for ln in self.book.values()) and (
+                self.remaining() is None
+            )
         return (
             not any(ln.state == "running" for ln in self.book.values()) and self.remaining() is None
         )

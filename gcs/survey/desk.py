@@ -14,12 +14,26 @@ It returns what to publish as ``(survey id, kind, payload)`` with kind ``plan``,
 Soundings (the core's :class:`~gcs.core.model.Soundings` actions) go into the live grid of every
 survey the vessel sails (:meth:`SurveyBook.add_soundings`); each tick then puts the grid's changed
 tiles (kind ``grid/<ti>_<tj>``, :mod:`gcs.survey.tiles`) and its summary (kind ``bathymetry``).
-Infill: once the grid decides coverage (:attr:`SurveyBook.by_data`), the holidays are what is
-left to sail, so the ``auto`` policy shares them out as it shares a lost boat's lines: when a boat
-has been at the end of its route for :attr:`DeskConfig.infill_settle_s` (the last cells it passed
-are still on their way) while work is left, until the target coverage is reached. The operator's
-``{"verb": "survey", "action": "infill", "id": ...}`` does the same at once; ``action: "grid"``
-asks for full tiles at the next put.
+**The rules of the ``auto`` policy** (a hydrographer's: a route a boat is sailing is never
+taken from it but for a reason):
+
+- *A boat lost* for :attr:`DeskConfig.reallocate_after_s`: everything left is allocated again to
+  the others (:meth:`SurveyBook.allocate`; a boat on a line carries on along it); *a boat back*
+  whose lines went to the others: the same, with it. Nothing else reallocates everyone.
+- *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, so the last
+  cells it passed are in) while the grid decides coverage: it is given infill over the holidays
+  nobody holds, with the other idle boats only (:meth:`SurveyBook.allocate_infill`); the routes of
+  the boats still sailing, and the cells of their lines, are left alone. An idle boat given
+  nothing holds station (once) and is asked again at each update, since a busy boat finishing
+  frees the cells it held.
+- Without soundings, an idle boat while work it held is left (track lost across a restart of the
+  GCS) shares that work again among everyone, as before.
+- Nothing is allocated once the survey is complete (:attr:`SurveyBook.complete`: the target
+  share of the surveyable cells compliant, or nothing a boat can reach left to sail).
+
+The operator's ``{"verb": "survey", "action": "infill", "id": ...}`` gives infill at once to the
+boats named (default: the survey's boats not lost), whatever they sail; ``action: "grid"`` asks
+for full tiles at the next put.
 """
 
 from __future__ import annotations
@@ -112,6 +126,7 @@ class SurveyDesk:
         ] = {}  # survey -> no reallocation before (s): after a failure
         self._feeds: dict[str, TileFeed] = {}  # survey -> what its grid has put on the bus
         self._finished_at: dict[int, float] = {}  # vessel -> when its route was first seen ended
+        self._parked: set[int] = set()  # idle boats told to hold, with nothing to infill
         self.keel = KeelWatch()  # under-keel safety of the surveys' boats (config.min_depth_m)
         self._keel_actions: list = []
 
@@ -240,7 +255,7 @@ class SurveyDesk:
         boats = sorted(vids) if vids else sorted(book.boats - set(self.lost))
         if not boats:
             raise CommandError(f"survey: {sid!r} has no boat to infill with", "survey", "vessels")
-        return self.status(book), self._reallocate(book, boats, now_s)
+        return self.status(book), self._give_infill(book, boats, now_s, raise_errors=True)
 
     # ------------------------------------------------------------ under-keel safety
     def _keel_ahead(self, book: SurveyBook, now_s: float) -> list:
@@ -305,6 +320,9 @@ class SurveyDesk:
             except CommandError:
                 self.stats["assign_errors"] += 1
                 raise
+        for a in plan:
+            self._parked.discard(a.vessel)
+            self._finished_at.pop(a.vessel, None)
         for vid in set(vids) - {a.vessel for a in plan}:
             if vid in self.core.vessels:
                 actions += self.core.set_mode(vid, 4)  # nothing left for it: hold
@@ -402,19 +420,10 @@ class SurveyDesk:
             # back: a boat whose lines went to the others because it was lost (not one that simply
             # had nothing left: it would be "back" at every flicker of its link)
             back = {v for v in self._back if v in dropped and v not in self.lost}
-            # a boat at the end of its route while work it held is left (holidays, or track lost
-            # across a restart of the GCS): that work is shared again
             idle = {v for v in book.boats - gone if self._finished(v, now_s, book.by_data)}
-            if idle and not (gone or back):
-                left = book.remaining()
-                owners = (
-                    set()
-                    if left is None
-                    else {book.book[lid.split("/")[0]].vessel for lid in left.ids}
-                )
-                if not owners & (idle | {None}):
-                    idle = set()
-            if (gone or back or idle) and now_s >= self._retry_at.get(sid, -math.inf):
+            if now_s < self._retry_at.get(sid, -math.inf):
+                continue
+            if gone or back:
                 dropped |= gone
                 dropped -= back
                 keep = sorted((book.boats - gone) | back)
@@ -425,7 +434,67 @@ class SurveyDesk:
                         self.stats["reallocation_errors"] += 1  # tried again after RETRY_S
                         self.last_error = str(exc)
                         self._retry_at[sid] = now_s + RETRY_S
+            elif idle and book.by_data:
+                actions += self._give_infill(book, sorted(idle), now_s)
+            elif idle and self._holds_work(book, idle):
+                try:
+                    actions += self._reallocate(book, sorted(book.boats), now_s)
+                except CommandError as exc:
+                    self.stats["reallocation_errors"] += 1
+                    self.last_error = str(exc)
+                    self._retry_at[sid] = now_s + RETRY_S
         self._back = set()
+        return actions
+
+    @staticmethod
+    def _holds_work(book: SurveyBook, idle: set[int]) -> bool:
+        """Without soundings: whether work left is held by an idle boat, or by nobody."""
+        left = book.remaining()
+        if left is None:
+            return False
+        owners = {book.book[lid.split("/")[0]].vessel for lid in left.ids}
+        return bool(owners & (idle | {None}))
+
+    def _give_infill(
+        self, book: SurveyBook, vids: list[int], now_s: float, raise_errors: bool = False
+    ) -> list:
+        """Infill for the boats ``vids`` only (the others' routes untouched); boats given nothing
+        hold station, once."""
+        boats = {v: p for v in vids if (p := self.position(v)) is not None}
+        busy = book.boats - set(boats)
+        try:
+            plan = book.allocate_infill(boats, busy)
+        except SurveyError as exc:
+            if raise_errors:
+                raise CommandError(str(exc), "survey", "vessels") from exc
+            self.stats["reallocation_errors"] += 1
+            self.last_error = str(exc)
+            self._retry_at[book.survey_id] = now_s + RETRY_S
+            return []
+        actions: list = []
+        for a in plan:
+            try:
+                actions += self.core.assign_path(a.vessel, a.waypoints_xy_m, geofence=book.water)
+                actions += self.core.start(a.vessel)
+            except CommandError as exc:
+                self.stats["assign_errors"] += 1
+                if raise_errors:
+                    raise
+                self.last_error = str(exc)
+                continue
+            self._parked.discard(a.vessel)
+            self._finished_at.pop(a.vessel, None)
+        for vid in sorted(set(boats) - {a.vessel for a in plan} - self._parked):
+            if vid in self.core.vessels:
+                actions += self.core.set_mode(vid, 4)  # nothing to infill now: hold
+            self._parked.add(vid)
+        if plan:
+            self.stats["infill_rounds"] = self.stats.get("infill_rounds", 0) + 1
+            self.dirty.add(book.survey_id)
+            self._out += [
+                (book.survey_id, "plan", plan_payload(book)),
+                (book.survey_id, "lines", lines_payload(book)),
+            ]
         return actions
 
     def _finished(self, vid: int, now_s: float = math.inf, settle: bool = False) -> bool:

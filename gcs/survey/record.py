@@ -27,7 +27,7 @@ from planner.survey_area import SurveyLines
 
 from ..errors import SurveyError
 from ..schemas import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
-from .book import LINE_STATES, MAX_TRACK_POINTS, SurveyBook
+from .book import GIVEN_UP, LINE_STATES, MAX_TRACK_POINTS, Line, SurveyBook
 from .grid import LiveGrid
 
 RECORD_SCHEMA = "oceano.survey-state/1"
@@ -84,7 +84,85 @@ def to_record(book: SurveyBook) -> dict:
         "order": book.order,
         "target_coverage": book.target_coverage,
         **({"grid": book.grid.to_record()} if book.grid is not None else {}),
+        **({"infill": _infill_record(book)} if book.infill or book._tries else {}),
     }
+
+
+def _infill_record(book: SurveyBook) -> dict:
+    """The infill given (lines: id, ends, owner, order, state letter), its figures, and each
+    cell's tries and why it is given up (``[i, j, tries, code]``, code 0 none, 1 unreachable,
+    2 abandoned)."""
+    codes: dict[str | None, int] = {None: 0, **{w: k + 1 for k, w in enumerate(GIVEN_UP)}}
+    cells = set(book._tries) | set(book._given_up)
+    return {
+        "lines": [
+            [lid, *np.round(ln.xy_m.ravel(), 2).tolist(), ln.vessel, ln.order, STATE_CODE[ln.state]]
+            for lid, ln in book.infill.items()
+        ],
+        "stats": dict(book.infill_stats),
+        "cells": [
+            [i, j, book._tries.get((i, j), 0), codes[book._given_up.get((i, j))]]
+            for i, j in sorted(cells)
+        ],
+    }
+
+
+def _restore_infill(book: SurveyBook, doc: Any, sid: Any) -> None:
+    """The infill part of a record (see :func:`_infill_record`) into ``book``; checked."""
+    if not isinstance(doc, dict):
+        raise _fail(sid, "infill: expected an object with lines, stats, cells")
+    states = {v: k for k, v in STATE_CODE.items()}
+    lines = doc.get("lines", [])
+    if not isinstance(lines, list) or len(lines) > MAX_LINES:
+        raise _fail(sid, f"infill.lines: expected a list of at most {MAX_LINES}")
+    for k, r in enumerate(lines):
+        if not (
+            isinstance(r, list)
+            and len(r) == 8
+            and isinstance(r[0], str)
+            and 0 < len(r[0]) <= 64
+            and all(_finite(v) for v in r[1:5])
+            and (r[5] is None or (isinstance(r[5], int) and not isinstance(r[5], bool)))
+            and isinstance(r[6], int)
+            and r[7] in states
+        ):
+            raise _fail(
+                sid, f"infill.lines[{k}]: expected [id, x0, y0, x1, y1, vessel, order, state]"
+            )
+        book.infill[r[0]] = Line(
+            r[0], np.reshape(np.asarray(r[1:5], float), (2, 2)), r[5], r[6], states[r[7]]
+        )
+    stats = doc.get("stats", {})
+    if not isinstance(stats, dict) or not all(
+        isinstance(k, str) and k in book.infill_stats and _finite(v) for k, v in stats.items()
+    ):
+        raise _fail(sid, f"infill.stats: expected numbers named {sorted(book.infill_stats)}")
+    book.infill_stats.update(stats)
+    cells = doc.get("cells", [])
+    if not isinstance(cells, list) or len(cells) > 10_000_000:
+        raise _fail(sid, "infill.cells: expected a list of [i, j, tries, code]")
+    for k, c in enumerate(cells):
+        if not (
+            isinstance(c, list)
+            and len(c) == 4
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in c)
+            and 0 <= c[2] <= 1000
+            and 0 <= c[3] <= len(GIVEN_UP)
+        ):
+            raise _fail(sid, f"infill.cells[{k}]: expected [i, j, tries 0..1000, code 0..2]")
+        if c[2]:
+            book._tries[(c[0], c[1])] = c[2]
+        if c[3]:
+            book._given_up[(c[0], c[1])] = GIVEN_UP[c[3] - 1]
+
+
+def _finite(v: Any) -> bool:
+    return (
+        isinstance(v, (int, float))
+        and not isinstance(v, bool)
+        and math.isfinite(v)
+        and abs(v) < 1e9
+    )
 
 
 def _fail(sid: Any, what: str) -> SurveyError:
@@ -226,6 +304,8 @@ def from_record(doc: Any) -> SurveyBook:
     book.reallocations = (
         int(_number(doc, "reallocations", sid, 0, 1e9)) if "reallocations" in doc else 0
     )
+    if "infill" in doc:
+        _restore_infill(book, doc["infill"], sid)
     book.update()  # the footprint and every line's state, from the tracks
     return book
 

@@ -1,9 +1,9 @@
 """The survey report: a coverage map (area, swaths, holidays, tracks) and its figures.
 
-:func:`report_figures` gives the numbers (coverage %, line states, per-boat track length and
-lines held, per-line cross-track statistics); :func:`plot_report` draws the map to a PNG. Both
-read a :class:`~gcs.survey.book.SurveyBook` (a running survey, or one restored from a state DB
-by ``oceano survey --report DB``).
+:func:`report_figures` gives the numbers (coverage %, line states, per-boat track length and lines
+held, per-line cross-track statistics, the infill given and what was given up); :func:`plot_report`
+draws the map to a PNG. Both read a :class:`~gcs.survey.book.SurveyBook` (a running survey, or one
+restored from a state DB by ``oceano survey --report DB``).
 """
 
 from __future__ import annotations
@@ -42,6 +42,10 @@ def report_figures(book: SurveyBook) -> dict:
         "holidays": len(book.holidays()),
         "holiday_m2": round(sum(g.area for g in book.holidays()), 1),
         "reallocations": book.reallocations,
+        "infill": {
+            **book.infill_stats,
+            "given": {lid: ln.vessel for lid, ln in book.infill.items()},
+        },
         "bathymetry": _bathymetry(book),
         "boats": boats,
         "lines": lines,
@@ -55,12 +59,18 @@ def _bathymetry(book: SurveyBook) -> dict | None:
         return None
     least = g.least_depth()
     rng = g.depth_range()
+    lay = g.layers()
+    surv = book.surveyable(lay)
     return {
         "order": g.order.name,
         "cells": g.area_cells,
         "with_data": g.with_data,
         "compliant": g.compliant,
         "compliant_pct": round(100 * g.compliant_share(), 2),
+        # the cells a sounder on the sailable water reaches, and their compliant share
+        "surveyable_cells": int(surv.sum()),
+        "surveyable_compliant_pct": round(100 * book.surveyable_coverage(), 2),
+        "unreachable_cells": int((lay.in_area & ~surv).sum()),
         "decides_coverage": book.by_data,
         "least_depth_m": None if least is None else round(least[0], 2),
         "least_depth_xy_m": None if least is None else [round(v, 1) for v in least[1]],
@@ -99,6 +109,9 @@ def plot_report(book: SurveyBook, filename: str) -> None:
         fill(g, fc="#d62728", alpha=0.8, lw=0)
     for a, b in book.lines.xy_m:
         ax.plot([a[0], b[0]], [a[1], b[1]], color="0.4", lw=0.5, ls=":")
+    for ln in book.infill.values():
+        (a, b) = ln.xy_m
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="#2ca02c", lw=1.2)
     colours = plt.cm.tab10.colors
     for k, (vid, track) in enumerate(sorted(book.tracks.items())):
         t = np.asarray(track, float).reshape(-1, 2)

@@ -181,12 +181,13 @@ def test_a_hole_in_the_data_becomes_an_infill_line_over_it():
     holed = [lid for lid, s in states.items() if s != "done"]
     assert holed and all(states[lid] == "partial" for lid in holed)
     left = book.remaining()
-    assert left is not None and all("/" in lid for lid in left.ids)
-    for a, b in left.xy_m:  # each infill line runs through the hole, along the survey's lines
-        assert abs(a[1] - b[1]) < 1e-6 and 60.0 - 20.0 < a[1] < 75.0 + 20.0
-        assert min(a[0], b[0]) <= 100.0 and max(a[0], b[0]) >= 130.0
+    # one infill line, nadir down the hole's middle (y 67.5), along the survey's lines, over the
+    # hole and 10 m beyond each end: not a re-run of the two lines whose cells it cuts
+    assert left is not None and left.ids == ("h1",)
+    assert left.xy_m[0] == pytest.approx(np.array([[90.0, 67.5], [140.0, 67.5]]))
     plan = book.allocate({1: (-30.0, 70.0), 2: (-30.0, 10.0)})
-    assert sorted(lid for a in plan for lid in a.line_ids) == sorted(left.ids)
+    assert [lid for a in plan for lid in a.line_ids] == ["i001"]
+    assert book.infill["i001"].vessel == 1 and book.infill_stats["lines"] == 1
     assert not book.complete
     # the infill sailed and its cells in: the survey is complete
     book.add_soundings(DepthReport(0, 5.0, 10.0, 0, tuple(_block(20, 26, 12, 15))), 0.2)
