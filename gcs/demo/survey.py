@@ -29,7 +29,7 @@ SURVEY_ID = "demo"
 DROP_AT = 0.5
 #: How long a boat is lost before its lines move, simulated s: the demo's boats share one loaded
 #: machine with everything else, and short silences are not drop-outs.
-REALLOCATE_AFTER_S = 60.0
+REALLOCATE_AFTER_S = 120.0
 #: Lines are planned for the swath over this quantile of the area's depth (m): 5 % of the area is
 #: shallower (a shoal's flanks), and gets infill; planning for the shoal's top would double the
 #: lines everywhere else.

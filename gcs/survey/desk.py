@@ -18,8 +18,11 @@ tiles (kind ``grid/<ti>_<tj>``, :mod:`gcs.survey.tiles`) and its summary (kind `
 taken from it but for a reason):
 
 - *A boat lost* for :attr:`DeskConfig.reallocate_after_s`: everything left is allocated again to
-  the others (:meth:`SurveyBook.allocate`; a boat on a line carries on along it); *a boat back*
-  whose lines went to the others: the same, with it. Nothing else reallocates everyone.
+  the others (:meth:`SurveyBook.allocate`; a boat on a line carries on along it), unless as many
+  of the survey's boats are lost as are heard (that is the radio, not the boats: a lost boat
+  sails on along its route; counted in ``radio_waits``); *a boat back* whose lines went to the
+  others, once heard again for :data:`BACK_AFTER_S`: the same, with it (a link that flickers
+  does not reallocate at every flicker). Nothing else reallocates everyone.
 - *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, so the last
   cells it passed are in) while the grid decides coverage: it is given infill over the holidays
   nobody holds, with the other idle boats only (:meth:`SurveyBook.allocate_infill`); the routes of
@@ -56,6 +59,8 @@ from .tiles import TileFeed, bathymetry_payload
 POLICIES = ("auto", "manual")
 #: After a reallocation that could not be planned, the next try waits this long (s).
 RETRY_S = 30.0
+#: A boat whose lines went to the others is back once heard again this long without a loss (s).
+BACK_AFTER_S = 20.0
 
 
 @dataclass(frozen=True)
@@ -115,7 +120,7 @@ class SurveyDesk:
         self.dirty: set[str] = set()
         self._next_update_s = -math.inf
         self._out: list[tuple[str, str, dict]] = []
-        self._back: set[int] = set()  # boats found again since the last tick
+        self._back: dict[int, float] = {}  # boat -> when it was found again (s)
         self.stats = {"reallocations": 0, "assign_errors": 0, "reallocation_errors": 0}
         self.last_error: str | None = None
         self._dropped: dict[
@@ -389,10 +394,11 @@ class SurveyDesk:
                     self._keel_actions += self._keel_hold(alert, now_s)
         elif isinstance(a, Alive):
             if a.alive:
-                self.lost.pop(a.vid, None)
-                self._back.add(a.vid)
+                if self.lost.pop(a.vid, None) is not None:
+                    self._back.setdefault(a.vid, now_s)
             else:
                 self.lost.setdefault(a.vid, now_s)
+                self._back.pop(a.vid, None)
 
     def tick(self, now_s: float) -> list:
         """Update coverage when due; with the ``auto`` policy, reallocate. Returns core actions."""
@@ -416,10 +422,19 @@ class SurveyDesk:
                 continue
             wait = self.config.reallocate_after_s
             gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}
+            lost_now = book.boats & set(self.lost)
+            if gone and len(lost_now) > len(book.boats) - len(lost_now):
+                self.stats["radio_waits"] = self.stats.get("radio_waits", 0) + 1
+                gone = set()  # as many lost as heard: the radio, not the boats
             dropped = self._dropped.setdefault(sid, set())
             # back: a boat whose lines went to the others because it was lost (not one that simply
-            # had nothing left: it would be "back" at every flicker of its link)
-            back = {v for v in self._back if v in dropped and v not in self.lost}
+            # had nothing left: it would be "back" at every flicker of its link), heard again for
+            # BACK_AFTER_S
+            back = {
+                v
+                for v, t in self._back.items()
+                if v in dropped and v not in self.lost and now_s - t >= BACK_AFTER_S
+            }
             idle = {v for v in book.boats - gone if self._finished(v, now_s, book.by_data)}
             if now_s < self._retry_at.get(sid, -math.inf):
                 continue
@@ -443,7 +458,8 @@ class SurveyDesk:
                     self.stats["reallocation_errors"] += 1
                     self.last_error = str(exc)
                     self._retry_at[sid] = now_s + RETRY_S
-        self._back = set()
+        for v in [v for v in self._back if not any(v in d for d in self._dropped.values())]:
+            del self._back[v]  # found again, but nothing of its went to the others
         return actions
 
     @staticmethod
@@ -536,4 +552,4 @@ class SurveyDesk:
             ]
 
 
-__all__ = ["POLICIES", "DeskConfig", "SurveyDesk"]
+__all__ = ["BACK_AFTER_S", "POLICIES", "DeskConfig", "SurveyDesk"]
