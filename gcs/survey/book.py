@@ -434,12 +434,15 @@ class SurveyBook:
         except PlannerError as exc:
             raise SurveyError(f"survey {self.survey_id}: cannot plan what is left: {exc}") from exc
         out = []
+        tried: set[tuple[int, int]] = set()  # a cell counts one try a round, however many rows
         for b in plan.boats:
             ids = []
             for k, v in enumerate(b.visits):
                 lid = left.ids[v.line]
                 if lid in self._planned:
                     ids.append(self._give_infill(lid, left.xy_m[v.line], b.vessel, k))
+                    ci, cj = self._planned[lid]
+                    tried.update(zip(ci.tolist(), cj.tolist()))
                     continue
                 ids.append(lid)
                 ln = self.book[lid.split("/")[0]]
@@ -451,16 +454,15 @@ class SurveyBook:
                         b.vessel, np.asarray(b.path.waypoints_xy_m), tuple(ids), b.duration_s
                     )
                 )
+        for cell in tried:
+            n = self._tries[cell] = self._tries.get(cell, 0) + 1
+            if n >= MAX_INFILL_TRIES:  # past this round, the cell is not sailed for again
+                self._given_up.setdefault(cell, "abandoned")
         return out
 
     def _give_infill(self, plan_id: str, xy_m: np.ndarray, vessel: int, order: int) -> str:
         lid = f"i{len(self.infill) + 1:03d}"
         self.infill[lid] = Line(lid, np.asarray(xy_m, float).copy(), vessel, order, "running")
-        ci, cj = self._planned[plan_id]
-        for cell in zip(ci.tolist(), cj.tolist()):
-            n = self._tries[cell] = self._tries.get(cell, 0) + 1
-            if n >= MAX_INFILL_TRIES:  # past this line, the cell is not sailed for again
-                self._given_up.setdefault(cell, "abandoned")
         self.infill_stats["lines"] += 1
         self.infill_stats["length_m"] = round(
             self.infill_stats["length_m"] + float(np.hypot(*(xy_m[1] - xy_m[0]))), 1
