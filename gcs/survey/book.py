@@ -36,8 +36,9 @@ survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for fu
   heading with nadir over it (:func:`planner.survey_area.holiday_lines`), clipped to the
   sailable water. A group of fewer than :data:`MIN_INFILL_CELLS` cells is *too small* (a lone
   cell a flag or a thin swath edge left: sailing for it costs two turns and rarely mends it);
-  one that yields no sailable line is *unreachable*; a cell infilled
-  :data:`MAX_INFILL_TRIES` times and still not compliant is *abandoned*. All three are counted
+  one that yields no sailable line is *unreachable*; a cell infilled in
+  :data:`MAX_INFILL_TRIES` rounds and still not compliant (the radio lost its summaries each
+  time, or its data stay inconsistent) is *abandoned*. All three are counted
   in :attr:`infill_stats` and stay holidays in the report; none is sailed for again.
 - :meth:`allocate_infill` gives the infill, at most :data:`MAX_INFILL_LINES_PER_BOAT` lines a
   boat (largest holidays first), to the *idle* boats named only, by the planner's makespan
@@ -94,12 +95,12 @@ CONTEXT_POINTS = 16
 #: A holiday of fewer cells than this is too small to sail for (counted, reported).
 MIN_INFILL_CELLS = 2
 #: A cell infilled this many times and still without compliant data is abandoned (counted).
-MAX_INFILL_TRIES = 2
+MAX_INFILL_TRIES = 3
 #: One round of infill gives a boat at most this many lines (largest holidays first): the rest
 #: waits for the next round, when the grid has what these lines mapped.
 MAX_INFILL_LINES_PER_BOAT = 4
-#: Why a cell is no longer infilled (:attr:`SurveyBook.infill_stats`).
-GIVEN_UP = ("unreachable", "abandoned")
+#: Why a cell is given up for good (a cell tried enough is told by its tries).
+GIVEN_UP = ("unreachable",)
 
 
 @dataclass
@@ -319,9 +320,14 @@ class SurveyBook:
         x, y = (gi + 0.5) * c, (gj + 0.5) * c
         held = self._held(busy, skip)
         drop = shapely.contains_xy(held, x, y) if not held.is_empty else np.zeros(len(x), bool)
+        abandoned = 0
         for k in np.flatnonzero(~drop).tolist():
-            if (int(gi[k]), int(gj[k])) in self._given_up:
+            cell = (int(gi[k]), int(gj[k]))
+            if cell in self._given_up:
                 drop[k] = True
+            elif self._tries.get(cell, 0) >= MAX_INFILL_TRIES:  # tried enough: not again
+                drop[k] = True
+                abandoned += 1
         bad[rows[drop], cols[drop]] = False
         labels, count = ndimage.label(bad, structure=np.ones((3, 3), bool))
         small = small_cells = 0
@@ -363,12 +369,11 @@ class SurveyBook:
                     ids.append(lid)
                     xy.append(np.stack([p0, p1]))
                     planned[lid] = (ci, cj)
-        given_up = list(self._given_up.values())
         self.infill_stats.update(
             too_small=small,
             too_small_cells=small_cells,
-            unreachable_cells=given_up.count("unreachable"),
-            abandoned_cells=given_up.count("abandoned"),
+            unreachable_cells=len(self._given_up),
+            abandoned_cells=abandoned,
         )
         if cap is not None:
             ids, xy = ids[:cap], xy[:cap]
@@ -455,9 +460,7 @@ class SurveyBook:
                     )
                 )
         for cell in tried:
-            n = self._tries[cell] = self._tries.get(cell, 0) + 1
-            if n >= MAX_INFILL_TRIES:  # past this round, the cell is not sailed for again
-                self._given_up.setdefault(cell, "abandoned")
+            self._tries[cell] = self._tries.get(cell, 0) + 1
         return out
 
     def _give_infill(self, plan_id: str, xy_m: np.ndarray, vessel: int, order: int) -> str:
@@ -713,9 +716,10 @@ class SurveyBook:
         if self.by_data:
             if self.surveyable_coverage() >= self.target_coverage:
                 return True
-            return not any(ln.state == "running" for ln in self.book.values()) and (
-                self.remaining() is None
+            sailing = any(ln.state == "running" for ln in self.book.values()) or any(
+                ln.state == "running" for ln in self.infill.values()
             )
+            return not sailing and self.remaining() is None
         return (
             not any(ln.state == "running" for ln in self.book.values()) and self.remaining() is None
         )

@@ -91,7 +91,7 @@ def to_record(book: SurveyBook) -> dict:
 def _infill_record(book: SurveyBook) -> dict:
     """The infill given (lines: id, ends, owner, order, state letter), its figures, and each
     cell's tries and why it is given up (``[i, j, tries, code]``, code 0 none, 1 unreachable,
-    2 abandoned)."""
+    a cell tried enough is told by its tries)."""
     codes: dict[str | None, int] = {None: 0, **{w: k + 1 for k, w in enumerate(GIVEN_UP)}}
     cells = set(book._tries) | set(book._given_up)
     return {
@@ -149,7 +149,7 @@ def _restore_infill(book: SurveyBook, doc: Any, sid: Any) -> None:
             and 0 <= c[2] <= 1000
             and 0 <= c[3] <= len(GIVEN_UP)
         ):
-            raise _fail(sid, f"infill.cells[{k}]: expected [i, j, tries 0..1000, code 0..2]")
+            raise _fail(sid, f"infill.cells[{k}]: expected [i, j, tries 0..1000, code 0..1]")
         if c[2]:
             book._tries[(c[0], c[1])] = c[2]
         if c[3]:

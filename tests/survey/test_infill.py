@@ -89,7 +89,7 @@ def test_small_unreachable_and_tried_holidays_are_counted_not_sailed_for():
     # the area reaches the shore on the east: the water ends there, so its last few metres are
     # beyond a 10 m swath's half from where a line may run (the run-out inside the shore)
     area, water = AREA, box(-60.0, -60.0, 300.0, 204.0)
-    book = _book(area, water, swath_m=10.0)
+    book = _book(area, water, target=0.999, swath_m=10.0)
     lone = {(10, 20)}  # one cell: too small
     shore = _rect(58, 60, 10, 14)  # by the eastern shore: no sounder reaches it
     hole = _rect(30, 34, 5, 8)
@@ -112,6 +112,8 @@ def test_small_unreachable_and_tried_holidays_are_counted_not_sailed_for():
         assert book.allocate_infill({1: (-30.0, 30.0)}, busy=set()), k
     assert book.plan_infill(set()) is None
     assert book.infill_stats["abandoned_cells"] == len(hole)
+    assert not book.complete  # the last round's lines are still being sailed
+    assert book.allocate_infill({1: (-30.0, 30.0)}, busy=set()) == []  # boat 1 done: nothing
     assert book.complete  # nothing a boat can reach is left
     # a record keeps the infill and what was given up
     back = from_record(to_record(book))
