@@ -191,8 +191,10 @@ class SurveyBook:
             "unreachable_cells": 0,
             "abandoned_cells": 0,
         }
-        self._tries: dict[tuple[int, int], int] = {}  # cell -> infill lines given over it
-        self._given_up: dict[tuple[int, int], str] = {}  # cell -> one of GIVEN_UP
+        #: Cell ``(i, j)`` → the rounds of infill given over it.
+        self.infill_tries: dict[tuple[int, int], int] = {}
+        #: Cell ``(i, j)`` → why it is given up for good (one of :data:`GIVEN_UP`).
+        self.given_up: dict[tuple[int, int], str] = {}
         self._planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # plan id -> its cells
 
     # ------------------------------------------------------------- allocation
@@ -323,9 +325,9 @@ class SurveyBook:
         abandoned = 0
         for k in np.flatnonzero(~drop).tolist():
             cell = (int(gi[k]), int(gj[k]))
-            if cell in self._given_up:
+            if cell in self.given_up:
                 drop[k] = True
-            elif self._tries.get(cell, 0) >= MAX_INFILL_TRIES:  # tried enough: not again
+            elif self.infill_tries.get(cell, 0) >= MAX_INFILL_TRIES:  # tried enough: not again
                 drop[k] = True
                 abandoned += 1
         bad[rows[drop], cols[drop]] = False
@@ -361,7 +363,7 @@ class SurveyBook:
                 ]
                 if not got:  # no line a boat can sail maps it: reported, never tried again
                     for cell in zip(ci.tolist(), cj.tolist()):
-                        self._given_up[cell] = "unreachable"
+                        self.given_up[cell] = "unreachable"
                     self.infill_stats["unreachable"] += 1
                     continue
                 for p0, p1 in got:
@@ -372,7 +374,7 @@ class SurveyBook:
         self.infill_stats.update(
             too_small=small,
             too_small_cells=small_cells,
-            unreachable_cells=len(self._given_up),
+            unreachable_cells=len(self.given_up),
             abandoned_cells=abandoned,
         )
         if cap is not None:
@@ -460,7 +462,7 @@ class SurveyBook:
                     )
                 )
         for cell in tried:
-            self._tries[cell] = self._tries.get(cell, 0) + 1
+            self.infill_tries[cell] = self.infill_tries.get(cell, 0) + 1
         return out
 
     def _give_infill(self, plan_id: str, xy_m: np.ndarray, vessel: int, order: int) -> str:

@@ -84,7 +84,7 @@ def to_record(book: SurveyBook) -> dict:
         "order": book.order,
         "target_coverage": book.target_coverage,
         **({"grid": book.grid.to_record()} if book.grid is not None else {}),
-        **({"infill": _infill_record(book)} if book.infill or book._tries else {}),
+        **({"infill": _infill_record(book)} if book.infill or book.infill_tries else {}),
     }
 
 
@@ -93,7 +93,7 @@ def _infill_record(book: SurveyBook) -> dict:
     cell's tries and why it is given up (``[i, j, tries, code]``, code 0 none, 1 unreachable,
     a cell tried enough is told by its tries)."""
     codes: dict[str | None, int] = {None: 0, **{w: k + 1 for k, w in enumerate(GIVEN_UP)}}
-    cells = set(book._tries) | set(book._given_up)
+    cells = set(book.infill_tries) | set(book.given_up)
     return {
         "lines": [
             [lid, *np.round(ln.xy_m.ravel(), 2).tolist(), ln.vessel, ln.order, STATE_CODE[ln.state]]
@@ -101,7 +101,7 @@ def _infill_record(book: SurveyBook) -> dict:
         ],
         "stats": dict(book.infill_stats),
         "cells": [
-            [i, j, book._tries.get((i, j), 0), codes[book._given_up.get((i, j))]]
+            [i, j, book.infill_tries.get((i, j), 0), codes[book.given_up.get((i, j))]]
             for i, j in sorted(cells)
         ],
     }
@@ -151,9 +151,9 @@ def _restore_infill(book: SurveyBook, doc: Any, sid: Any) -> None:
         ):
             raise _fail(sid, f"infill.cells[{k}]: expected [i, j, tries 0..1000, code 0..1]")
         if c[2]:
-            book._tries[(c[0], c[1])] = c[2]
+            book.infill_tries[(c[0], c[1])] = c[2]
         if c[3]:
-            book._given_up[(c[0], c[1])] = GIVEN_UP[c[3] - 1]
+            book.given_up[(c[0], c[1])] = GIVEN_UP[c[3] - 1]
 
 
 def _finite(v: Any) -> bool:
