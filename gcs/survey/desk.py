@@ -18,10 +18,10 @@ tiles (kind ``grid/<ti>_<tj>``, :mod:`gcs.survey.tiles`) and its summary (kind `
 taken from it but for a reason):
 
 - *A boat lost* for :attr:`DeskConfig.reallocate_after_s`: everything left is allocated again to
-  the others (:meth:`SurveyBook.allocate`; a boat on a line carries on along it), unless as many
-  of the survey's boats are lost as are heard (that is the radio, not the boats: a lost boat
-  sails on along its route; counted in ``radio_waits``); *a boat back* whose lines went to the
-  others, once heard again for :data:`BACK_AFTER_S`: the same, with it (a link that flickers
+  the others (:meth:`SurveyBook.allocate`; a boat on a line carries on along it), unless half or
+  more of a survey's boats (of three or more) are lost at once (that is the radio, not the boats: a
+  lost boat sails on along its route; counted in ``radio_waits``); *a boat back* whose lines went
+  to the others, once heard again for :data:`BACK_AFTER_S`: the same, with it (a link that flickers
   does not reallocate at every flicker). Nothing else reallocates everyone.
 - *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, so the last
   cells it passed are in) while the grid decides coverage: it is given infill over the holidays
@@ -423,9 +423,10 @@ class SurveyDesk:
             wait = self.config.reallocate_after_s
             gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}
             lost_now = book.boats & set(self.lost)
-            if gone and len(lost_now) > len(book.boats) - len(lost_now):
+            n = len(book.boats)
+            if gone and n > 2 and 2 * len(lost_now) >= n:
                 self.stats["radio_waits"] = self.stats.get("radio_waits", 0) + 1
-                gone = set()  # as many lost as heard: the radio, not the boats
+                gone = set()  # half the boats or more lost at once: the radio, not the boats
             dropped = self._dropped.setdefault(sid, set())
             # back: a boat whose lines went to the others because it was lost (not one that simply
             # had nothing left: it would be "back" at every flicker of its link), heard again for
