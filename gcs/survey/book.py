@@ -20,26 +20,25 @@ I/O or reads a clock: the caller feeds positions and says when to update.
 survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for full coverage
 (Exclusive, Special, 1a), the data decide instead of the track (:attr:`SurveyBook.by_data`):
 
-- **Surveyable cells.** The area's cells whose centre a sounder can reach: within half a swath
-  of the sailable water (the water shrunk by the run-out and half the clearance, where lines and
-  infill may run). Cells beyond (a shore the area reaches, an exclusion zone's margin) are
-  counted (:meth:`SurveyBook.figures`: ``unreachable_cells``), never sailed for, and left out of
+- **Surveyable cells.** The area's cells whose centre a sounder can reach: within half a swath of
+  the sailable water (the water shrunk by the run-out and half the clearance, where lines and
+  infill may run). Cells beyond (a shore the area reaches, an exclusion zone's margin) are counted
+  (the report's ``unreachable_cells``, :mod:`gcs.survey.report`), never sailed for, and left out of
   the lines' states and of completion; :meth:`coverage` stays the compliant share of *all* the
   area's cells (the issue's figure), :meth:`surveyable_coverage` is that of the surveyable ones.
 - **Line states** come from the surveyable grid cells whose centres lie in a line's cell:
   ``covered`` their compliant share, ``done`` when no more than :data:`DONE_HOLIDAY_FRACTION` of
   them lack compliant data, its holidays the stretches along it of cells without.
 - **Infill** is planned over the holidays themselves (:meth:`plan_infill`): the surveyable cells
-  without compliant data, less those *held* (the cells of a line, or of an infill line, whose
-  owner is still sailing its route: its cells are still on their way over the radio, and its
-  owner may yet pass them), grouped 8-connected; each group gets lines along the survey's
-  heading with nadir over it (:func:`planner.survey_area.holiday_lines`), clipped to the
-  sailable water. A group of fewer than :data:`MIN_INFILL_CELLS` cells is *too small* (a lone
-  cell a flag or a thin swath edge left: sailing for it costs two turns and rarely mends it);
-  one that yields no sailable line is *unreachable*; a cell infilled in
-  :data:`MAX_INFILL_TRIES` rounds and still not compliant (the radio lost its summaries each
-  time, or its data stay inconsistent) is *abandoned*. All three are counted
-  in :attr:`infill_stats` and stay holidays in the report; none is sailed for again.
+  without compliant data, less those *held* (the cells of a line, or of an infill line, whose owner
+  is still sailing its route: its cells are still on their way over the radio, and its owner may
+  yet pass them), grouped 8-connected; each group gets lines along the survey's heading with nadir
+  over it (:func:`planner.survey_area.holiday_lines`), clipped to the sailable water. A group of
+  fewer than :data:`MIN_INFILL_CELLS` cells is *too small* (a lone cell a flag or a thin swath edge
+  left: sailing for it costs two turns and rarely mends it); one that yields no sailable line is
+  *unreachable*; a cell infilled in :data:`MAX_INFILL_TRIES` rounds and still not compliant (the
+  radio lost its summaries each time, or its data stay inconsistent) is *abandoned*. All three are
+  counted in :attr:`infill_stats` and stay holidays in the report; none is sailed for again.
 - :meth:`allocate_infill` gives the infill, at most :data:`MAX_INFILL_LINES_PER_BOAT` lines a
   boat (largest holidays first), to the *idle* boats named only, by the planner's makespan
   allocation, and never touches a busy boat's route. :meth:`allocate` (the first plan, a boat
