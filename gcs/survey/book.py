@@ -38,7 +38,8 @@ survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for fu
   left: sailing for it costs two turns and rarely mends it); one that yields no sailable line is
   *unreachable*; a cell infilled in :data:`MAX_INFILL_TRIES` rounds and still not compliant (the
   radio lost its summaries each time, or its data stay inconsistent) is *abandoned*. All three are
-  counted in :attr:`infill_stats` and stay holidays in the report; none is sailed for again.
+  counted in :attr:`infill_stats` (as of the last plan) and stay holidays in the report; none is
+  sailed for (the first two are judged again at each plan: a holiday grows, or merges).
 - :meth:`allocate_infill` gives the infill, at most :data:`MAX_INFILL_LINES_PER_BOAT` lines a
   boat (largest holidays first), to the *idle* boats named only, by the planner's makespan
   allocation, and never touches a busy boat's route. :meth:`allocate` (the first plan, a boat
@@ -98,8 +99,6 @@ MAX_INFILL_TRIES = 3
 #: One round of infill gives a boat at most this many lines (largest holidays first): the rest
 #: waits for the next round, when the grid has what these lines mapped.
 MAX_INFILL_LINES_PER_BOAT = 4
-#: Why a cell is given up for good (a cell tried enough is told by its tries).
-GIVEN_UP = ("unreachable",)
 
 
 @dataclass
@@ -192,8 +191,6 @@ class SurveyBook:
         }
         #: Cell ``(i, j)`` → the rounds of infill given over it.
         self.infill_tries: dict[tuple[int, int], int] = {}
-        #: Cell ``(i, j)`` → why it is given up for good (one of :data:`GIVEN_UP`).
-        self.given_up: dict[tuple[int, int], str] = {}
         self._planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # plan id -> its cells
 
     # ------------------------------------------------------------- allocation
@@ -324,14 +321,12 @@ class SurveyBook:
         abandoned = 0
         for k in np.flatnonzero(~drop).tolist():
             cell = (int(gi[k]), int(gj[k]))
-            if cell in self.given_up:
-                drop[k] = True
-            elif self.infill_tries.get(cell, 0) >= MAX_INFILL_TRIES:  # tried enough: not again
+            if self.infill_tries.get(cell, 0) >= MAX_INFILL_TRIES:  # tried enough: not again
                 drop[k] = True
                 abandoned += 1
         bad[rows[drop], cols[drop]] = False
         labels, count = ndimage.label(bad, structure=np.ones((3, 3), bool))
-        small = small_cells = 0
+        small = small_cells = unreachable = unreachable_cells = 0
         ids: list[str] = []
         xy: list[np.ndarray] = []
         planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -360,10 +355,8 @@ class SurveyBook:
                     for p0, p1 in self._sailable_spans(a, b)
                     if float(np.hypot(*(p1 - p0))) >= MIN_REQUEUE_M
                 ]
-                if not got:  # no line a boat can sail maps it: reported, never tried again
-                    for cell in zip(ci.tolist(), cj.tolist()):
-                        self.given_up[cell] = "unreachable"
-                    self.infill_stats["unreachable"] += 1
+                if not got:  # no line a boat can sail maps it: reported, not sailed for
+                    unreachable, unreachable_cells = unreachable + 1, unreachable_cells + len(r)
                     continue
                 for p0, p1 in got:
                     lid = f"h{len(ids) + 1}"
@@ -373,7 +366,8 @@ class SurveyBook:
         self.infill_stats.update(
             too_small=small,
             too_small_cells=small_cells,
-            unreachable_cells=len(self.given_up),
+            unreachable=unreachable,
+            unreachable_cells=unreachable_cells,
             abandoned_cells=abandoned,
         )
         if cap is not None:

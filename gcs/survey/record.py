@@ -27,7 +27,7 @@ from planner.survey_area import SurveyLines
 
 from ..errors import SurveyError
 from ..schemas import SCHEMA_SURVEY_COVERAGE, SCHEMA_SURVEY_LINES, SCHEMA_SURVEY_PLAN
-from .book import GIVEN_UP, LINE_STATES, MAX_TRACK_POINTS, Line, SurveyBook
+from .book import LINE_STATES, MAX_TRACK_POINTS, Line, SurveyBook
 from .grid import LiveGrid
 
 RECORD_SCHEMA = "oceano.survey-state/1"
@@ -89,21 +89,15 @@ def to_record(book: SurveyBook) -> dict:
 
 
 def _infill_record(book: SurveyBook) -> dict:
-    """The infill given (lines: id, ends, owner, order, state letter), its figures, and each
-    cell's tries and why it is given up (``[i, j, tries, code]``, code 0 none, 1 unreachable,
-    a cell tried enough is told by its tries)."""
-    codes: dict[str | None, int] = {None: 0, **{w: k + 1 for k, w in enumerate(GIVEN_UP)}}
-    cells = set(book.infill_tries) | set(book.given_up)
+    """The infill given (lines: id, ends, owner, order, state letter), its figures, and the
+    rounds of infill each cell had (``[i, j, tries]``: a cell tried enough is not again)."""
     return {
         "lines": [
             [lid, *np.round(ln.xy_m.ravel(), 2).tolist(), ln.vessel, ln.order, STATE_CODE[ln.state]]
             for lid, ln in book.infill.items()
         ],
         "stats": dict(book.infill_stats),
-        "cells": [
-            [i, j, book.infill_tries.get((i, j), 0), codes[book.given_up.get((i, j))]]
-            for i, j in sorted(cells)
-        ],
+        "cells": [[i, j, n] for (i, j), n in sorted(book.infill_tries.items())],
     }
 
 
@@ -140,20 +134,16 @@ def _restore_infill(book: SurveyBook, doc: Any, sid: Any) -> None:
     book.infill_stats.update(stats)
     cells = doc.get("cells", [])
     if not isinstance(cells, list) or len(cells) > 10_000_000:
-        raise _fail(sid, "infill.cells: expected a list of [i, j, tries, code]")
+        raise _fail(sid, "infill.cells: expected a list of [i, j, tries]")
     for k, c in enumerate(cells):
         if not (
             isinstance(c, list)
-            and len(c) == 4
+            and len(c) == 3
             and all(isinstance(v, int) and not isinstance(v, bool) for v in c)
-            and 0 <= c[2] <= 1000
-            and 0 <= c[3] <= len(GIVEN_UP)
+            and 0 < c[2] <= 1000
         ):
-            raise _fail(sid, f"infill.cells[{k}]: expected [i, j, tries 0..1000, code 0..1]")
-        if c[2]:
-            book.infill_tries[(c[0], c[1])] = c[2]
-        if c[3]:
-            book.given_up[(c[0], c[1])] = GIVEN_UP[c[3] - 1]
+            raise _fail(sid, f"infill.cells[{k}]: expected [i, j, tries 1..1000]")
+        book.infill_tries[(c[0], c[1])] = c[2]
 
 
 def _finite(v: Any) -> bool:

@@ -121,7 +121,7 @@ def test_small_unreachable_and_tried_holidays_are_counted_not_sailed_for():
     assert back.plan_infill(set()) is None and back.complete
 
 
-def test_a_holiday_in_an_exclusion_zone_s_margin_is_unreachable_given_up_and_counted():
+def test_a_holiday_in_an_exclusion_zone_s_margin_is_unreachable_counted_and_not_sailed_for():
     # a zone the boats must keep out of (a hole in the water and in the area): the ring of cells
     # around it is within reach of a swath, but every line through it crosses the zone's margin
     zone = box(140.0, 60.0, 160.0, 80.0)
