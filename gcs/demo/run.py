@@ -103,7 +103,7 @@ def _write_gcs_config(
         f'listen = ["tcp/127.0.0.1:{cfg.zenoh_port}"]',
         "",
         "[planner]",
-        f"spacing_m = {cfg.spacing_m}",
+        f"spacing_m = {_path_spacing_m(cfg)}",
         "",
         # Processes sped up X times see their wall-clock jitter (ms) X times longer in
         # simulated time: the slots' guard grows with the speed (5 ms at real time).
@@ -397,6 +397,16 @@ def run_demo(
     cfg.summary_path.parent.mkdir(parents=True, exist_ok=True)
     cfg.summary_path.write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _path_spacing_m(cfg: DemoConfig) -> float:
+    """The GCS's sub-waypoint spacing: the survey's own (:data:`gcs.demo.survey.PATH_SPACING_M`)
+    with ``--survey``, else the demo's."""
+    if cfg.survey:
+        from .survey import PATH_SPACING_M
+
+        return max(cfg.spacing_m, PATH_SPACING_M)
+    return cfg.spacing_m
 
 
 def _sonar_args(cfg: DemoConfig) -> list[str]:

@@ -37,6 +37,11 @@ PLANNING_DEPTH_QUANTILE = 0.05
 #: Neighbouring swaths share this fraction: (swath - spacing) / 2 ≈ 2.4 m a side at 7 m, about
 #: twice the boats' cross-track RMS on a line.
 OVERLAP = 0.2
+#: The survey's routes are sent as sub-waypoints this far apart (the GCS's ``[planner]
+#: spacing_m``; 2 m for the missions): a survey route is long straight lines, and over the demo's
+#: 9600 baud radio its uplink (5 B a point) is what the boats wait for; at 5 m a turn of 8 m
+#: radius is flown within 0.4 m of its arc, and the lines are straight.
+PATH_SPACING_M = 5.0
 #: The planning grid's step over the area, m (the live grid's cell).
 PLANNING_STEP_M = 5.0
 
@@ -164,6 +169,7 @@ def write_report(cfg: DemoConfig, log) -> dict | None:
 __all__ = [
     "DROP_AT",
     "OVERLAP",
+    "PATH_SPACING_M",
     "PLANNING_DEPTH_QUANTILE",
     "SURVEY_ID",
     "SurveyWatch",
