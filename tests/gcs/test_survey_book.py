@@ -196,3 +196,19 @@ def test_the_console_shows_coverage_and_line_states():
     text = view.render(0.0)
     assert f"survey s1: {100 * book.coverage():.1f} % covered; lines 1 done" in text
     assert "3 pending" in text or "pending" in text
+
+
+def test_the_demo_spaces_its_lines_for_the_sonar_over_the_chart_s_shallow_quantile():
+    import math
+
+    from gcs.demo.config import DemoConfig
+    from gcs.demo.survey import OVERLAP, gcs_config_lines, planning_swath_m
+
+    swath, depth = planning_swath_m(DemoConfig(survey=True))
+    # the bundled Limfjord seabed: 5 % of the area is shallower than ~7.1 m (the shoal's flanks)
+    assert 6.5 < depth < 7.5
+    assert swath == pytest.approx(2.0 * (depth - 0.3) * math.tan(math.radians(60.0)))
+    _, table = gcs_config_lines(DemoConfig(survey=True))
+    assert f"swath_m = {swath:.2f}" in table and f"overlap = {OVERLAP}" in table
+    # neighbouring swaths overlap by more than the boats' cross-track RMS on a side
+    assert 0.5 * swath * OVERLAP > 2.0
