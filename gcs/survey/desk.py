@@ -19,8 +19,9 @@ taken from it but for a reason):
 
 - *A boat lost* for :attr:`DeskConfig.reallocate_after_s`: everything left is allocated again to
   the others (:meth:`SurveyBook.allocate`; a boat on a line carries on along it), unless half or
-  more of a survey's boats (of three or more) are lost at once (that is the radio, not the boats: a
-  lost boat sails on along its route; counted in ``radio_waits``); *a boat back* whose lines went
+  more of a survey's boats (of three or more) have been lost that long at once (that is the radio,
+  not the boats: a lost boat sails on along its route; counted in ``radio_waits``; a boat lost for
+  a few seconds, as a lossy link's boats often are, does not count); *a boat back* whose lines went
   to the others, once heard again for :data:`BACK_AFTER_S`: the same, with it (a link that flickers
   does not reallocate at every flicker). Nothing else reallocates everyone.
 - *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, so the last
@@ -422,11 +423,10 @@ class SurveyDesk:
                 continue
             wait = self.config.reallocate_after_s
             gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}
-            lost_now = book.boats & set(self.lost)
             n = len(book.boats)
-            if gone and n > 2 and 2 * len(lost_now) >= n:
+            if gone and n > 2 and 2 * len(gone) >= n:
                 self.stats["radio_waits"] = self.stats.get("radio_waits", 0) + 1
-                gone = set()  # half the boats or more lost at once: the radio, not the boats
+                gone = set()  # half the boats or more silent that long: the radio, not the boats
             dropped = self._dropped.setdefault(sid, set())
             # back: a boat whose lines went to the others because it was lost (not one that simply
             # had nothing left: it would be "back" at every flicker of its link), heard again for

@@ -210,6 +210,7 @@ def test_a_loss_reallocates_but_not_while_as_many_are_lost_as_heard_and_back_wai
     desk.tick(120.0)  # two of three lost for 20 s: the radio, not the boats
     assert core.assigned == [] and desk.stats["radio_waits"] == 1
     desk.on_action(Alive(3, True), 121.0)
+    desk.on_action(Alive(1, False), 124.0)  # a lossy link's flicker: two lost, one for long
     desk.tick(125.0)  # one of three lost for 25 s: its lines go to the others
     assert sorted(core.assigned) == [1, 3] and book.reallocations == 2
     assert 2 not in book.boats
