@@ -212,6 +212,7 @@ def test_a_loss_reallocates_but_not_while_as_many_are_lost_as_heard_and_back_wai
     desk.on_action(Alive(3, True), 121.0)
     desk.on_action(Alive(1, False), 124.0)  # a lossy link's flicker: two lost, one for long
     desk.tick(125.0)  # one of three lost for 25 s: its lines go to the others
+    desk.on_action(Alive(1, True), 126.0)
     assert sorted(core.assigned) == [1, 3] and book.reallocations == 2
     assert 2 not in book.boats
     core.assigned.clear()
