@@ -24,8 +24,9 @@ taken from it but for a reason):
   a few seconds, as a lossy link's boats often are, does not count); *a boat back* whose lines went
   to the others, once heard again for :data:`BACK_AFTER_S`: the same, with it (a link that flickers
   does not reallocate at every flicker). Nothing else reallocates everyone.
-- *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, so the last
-  cells it passed are in) while the grid decides coverage: it is given infill over the holidays
+- *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, and none of
+  its cells came in for as long: the last cells it passed, queued on board while the radio was
+  busy, are in) while the grid decides coverage: it is given infill over the holidays
   nobody holds, with the other idle boats only (:meth:`SurveyBook.allocate_infill`); the routes of
   the boats still sailing, and the cells of their lines, are left alone. An idle boat given
   nothing holds station (once) and is asked again at each update, since a busy boat finishing
@@ -133,6 +134,7 @@ class SurveyDesk:
         self._feeds: dict[str, TileFeed] = {}  # survey -> what its grid has put on the bus
         self._finished_at: dict[int, float] = {}  # vessel -> when its route was first seen ended
         self._parked: set[int] = set()  # idle boats told to hold, with nothing to infill
+        self._cells_at: dict[int, float] = {}  # vessel -> when its last cells came in (s)
         self.keel = KeelWatch()  # under-keel safety of the surveys' boats (config.min_depth_m)
         self._keel_actions: list = []
 
@@ -381,6 +383,8 @@ class SurveyDesk:
                 if a.vid in book.boats or a.vid in book.tracks:
                     book.observe(a.vid, x, y)
         elif isinstance(a, Soundings):
+            if a.report.cells:
+                self._cells_at[a.vid] = now_s
             surveying = False
             for book in self.surveys.values():
                 if a.vid in book.boats or a.vid in book.tracks:
@@ -516,13 +520,18 @@ class SurveyDesk:
 
     def _finished(self, vid: int, now_s: float = math.inf, settle: bool = False) -> bool:
         """Whether boat ``vid`` is at the end of its route (with ``settle``: for
-        ``infill_settle_s`` already, so the last cells it passed are in)."""
+        ``infill_settle_s`` already, and none of its cells came in for as long, so the last cells it
+        passed are in)."""
         v = self.core.vessels.get(vid)
         if not (v is not None and v.path is not None and v.path.finished):
             self._finished_at.pop(vid, None)
             return False
         since = self._finished_at.setdefault(vid, now_s)
-        return not settle or now_s - since >= self.config.infill_settle_s
+        wait = self.config.infill_settle_s
+        # settled: at its end that long, and no cell of its for that long (what it queued on board
+        # while the radio was busy has come in: a hole behind it is a hole, not cells in flight)
+        quiet = now_s - self._cells_at.get(vid, -math.inf) >= wait
+        return not settle or (now_s - since >= wait and quiet)
 
     def _put_grid(self, book: SurveyBook) -> bool:
         """Queue the grid's changed tiles and its summary for the bus; whether there were any."""

@@ -11,7 +11,7 @@ import pytest
 from shapely.geometry import box
 
 from dialect.soundings import CellSummary, DepthReport
-from gcs.core import Alive, CoreConfig
+from gcs.core import Alive, CoreConfig, Soundings
 from gcs.survey import DeskConfig, SurveyBook, SurveyDesk, from_record, to_record
 from gcs.survey.book import MAX_INFILL_TRIES
 from planner.limits import VehicleLimits
@@ -189,7 +189,12 @@ def test_an_idle_boat_gets_infill_after_settling_and_the_busy_ones_keep_their_ro
     core.vessels[1].path.finished = True  # boat 1 at the end of its route
     desk.tick(100.0)  # seen finished: settling (its last cells are on their way)
     assert core.assigned == []
+    # cells it queued on board while the radio was busy still come in: not settled yet
+    late = DepthReport(0, 5.0, 10.0, 0, _cells(0, 1, 0, 1))
+    desk.on_action(Soundings(1, late, 104.0, 0.2), 105.0)
     desk.tick(111.0)
+    assert core.assigned == []
+    desk.tick(116.0)
     assert core.assigned == [1]  # infill for boat 1 only
     assert book.reallocations == 1 and book.infill_stats["rounds"] == 1
     # boats 2 and 3 finish too: nothing left nobody holds, so they hold station, once
@@ -199,6 +204,7 @@ def test_an_idle_boat_gets_infill_after_settling_and_the_busy_ones_keep_their_ro
     desk.tick(131.0)
     desk.tick(142.0)
     assert core.assigned == [1] and sorted(core.held) == [2, 3]
+    assert book.boats == {1, 2, 3}  # still the survey's: asked again when boat 1 frees its cells
 
 
 def test_a_loss_reallocates_but_not_while_as_many_are_lost_as_heard_and_back_waits():
