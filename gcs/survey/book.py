@@ -54,14 +54,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Collection, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import shapely
+import shapely.ops
 from shapely.geometry import Polygon
 
 from planner.limits import VehicleLimits
-from planner.survey_alloc import Boat, allocate
+from planner.survey_alloc import Boat, SurveyPlan, allocate
 from planner.survey_area import MIN_LINE_M, Region, SurveyLines, holiday_lines, run_out_m
 from planner.survey_cover import cross_track_stats, line_cells, line_coverage, swath_footprint
 
@@ -92,6 +93,8 @@ TRACK_MAX_CURVATURE_1PM = 0.01
 #: Track points kept before the new ones when the footprint is extended (the curvature estimate
 #: looks 10 m back), so a straight run crossing two updates maps without a seam.
 CONTEXT_POINTS = 16
+#: The clearance from the shore the planner's transits keep (planner.survey_alloc.allocate), m.
+TRANSIT_CLEARANCE_M = 2.0
 #: A holiday of fewer cells than this is too small to sail for (counted, reported).
 MIN_INFILL_CELLS = 2
 #: A cell infilled this many times and still without compliant data is abandoned (counted).
@@ -175,8 +178,13 @@ class SurveyBook:
         self.grid: LiveGrid | None = None
         self._grid_cells: list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
         #: Where a sounder on the sailable water reaches: half a swath beyond it.
-        self._reach = self._sailable.buffer(0.5 * lines.swath_m).intersection(area)
+        #: Where infill lines may run: their run-outs stay inside the water the planner transits
+        #: in (its clearance and 0.5 m more), so a route over them can always be planned.
+        self._infill_water = water.buffer(-(run_out_m(limits) + TRANSIT_CLEARANCE_M + 0.5))
+        self._reach = self._infill_water.buffer(0.5 * lines.swath_m).intersection(area)
         self._surveyable: np.ndarray | None = None  # over the grid's layers
+        #: Where the planner's transits may start: the water less its clearance (2 m) and 1 m.
+        self._transit_water = water.buffer(-(TRANSIT_CLEARANCE_M + 1.0))
         #: Infill lines given (ids ``i001``...): owner, order, state ``running`` or ``done``.
         self.infill: dict[str, Line] = {}
         self.infill_stats: dict[str, float] = {
@@ -327,6 +335,7 @@ class SurveyBook:
         bad[rows[drop], cols[drop]] = False
         labels, count = ndimage.label(bad, structure=np.ones((3, 3), bool))
         small = small_cells = unreachable = unreachable_cells = 0
+        rows_of: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         ids: list[str] = []
         xy: list[np.ndarray] = []
         planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -352,17 +361,18 @@ class SurveyBook:
                 got = [
                     (p0, p1)
                     for a, b in ends
-                    for p0, p1 in self._sailable_spans(a, b)
+                    for p0, p1 in self._sailable_spans(a, b, self._infill_water)
                     if float(np.hypot(*(p1 - p0))) >= MIN_REQUEUE_M
                 ]
                 if not got:  # no line a boat can sail maps it: reported, not sailed for
                     unreachable, unreachable_cells = unreachable + 1, unreachable_cells + len(r)
                     continue
-                for p0, p1 in got:
-                    lid = f"h{len(ids) + 1}"
-                    ids.append(lid)
-                    xy.append(np.stack([p0, p1]))
-                    planned[lid] = (ci, cj)
+                rows_of += [(p0, p1, ci, cj) for p0, p1 in got]
+        for p0, p1, ci, cj in self._merge_close(rows_of):
+            lid = f"h{len(ids) + 1}"
+            ids.append(lid)
+            xy.append(np.stack([p0, p1]))
+            planned[lid] = (ci, cj)
         self.infill_stats.update(
             too_small=small,
             too_small_cells=small_cells,
@@ -377,7 +387,9 @@ class SurveyBook:
             return None
         a = np.asarray(xy)
         u = np.array([math.cos(self.lines.heading_rad), math.sin(self.lines.heading_rad)])
-        across = (a.mean(axis=1) @ np.array([-u[1], u[0]])) / self.lines.spacing_m
+        # rows by the band they lie in (whole spacings across): lines of one band are one row of
+        # the planner's boustrophedon, sailed along it, never a U-turn between two 2 m apart
+        across = np.round((a.mean(axis=1) @ np.array([-u[1], u[0]])) / self.lines.spacing_m)
         return SurveyLines(
             tuple(ids),
             a,
@@ -386,6 +398,52 @@ class SurveyBook:
             self.lines.spacing_m,
             self.lines.heading_rad,
         )
+
+    def _merge_close(
+        self, rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Infill lines less than half a spacing apart across whose stretches overlap or nearly
+        touch (less than two run-outs between them) become one, at their length-weighted mean
+        offset, over both stretches: two neighbouring holidays make one line, not two a boat
+        cannot turn between (the planner refuses a join shorter than its turns). Order kept (the
+        first of each merged set's place); the merged lines are clipped to the water again."""
+        h = self.lines.heading_rad
+        u, v = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
+        gap = 2.0 * run_out_m(self.limits)
+        items = []
+        for p0, p1, ci, cj in rows:
+            a0, a1 = sorted((float(p0 @ u), float(p1 @ u)))
+            items.append([0.5 * float((p0 + p1) @ v), a0, a1, [ci], [cj]])
+        merged = True
+        while merged:
+            merged = False
+            for i in range(len(items)):
+                for j in range(i + 1, len(items)):
+                    n_i, a0i, a1i, _, _ = items[i]
+                    n_j, a0j, a1j, _, _ = items[j]
+                    if abs(n_i - n_j) < 0.5 * self.lines.spacing_m and (
+                        max(a0i, a0j) - min(a1i, a1j) < gap
+                    ):
+                        wi, wj = a1i - a0i, a1j - a0j
+                        items[i] = [
+                            (wi * n_i + wj * n_j) / (wi + wj),
+                            min(a0i, a0j),
+                            max(a1i, a1j),
+                            items[i][3] + items[j][3],
+                            items[i][4] + items[j][4],
+                        ]
+                        del items[j]
+                        merged = True
+                        break
+                if merged:
+                    break
+        out = []
+        for n, a0, a1, cis, cjs in items:
+            ci, cj = np.concatenate(cis), np.concatenate(cjs)
+            for p0, p1 in self._sailable_spans(a0 * u + n * v, a1 * u + n * v, self._infill_water):
+                if float(np.hypot(*(p1 - p0))) >= MIN_REQUEUE_M:
+                    out.append((p0, p1, ci, cj))
+        return out
 
     def allocate_infill(
         self, boats: Mapping[int, tuple[float, ...]], busy: set[int]
@@ -407,32 +465,40 @@ class SurveyBook:
         left = self.plan_infill(set(busy) - set(boats), cap=MAX_INFILL_LINES_PER_BOAT * len(boats))
         if left is None:
             return []
-        out = self._plan(left, boats)
+        out = self._book_plan(left, self._route(left, boats))
         self.infill_stats["rounds"] += 1
         self.boats |= {a.vessel for a in out}
         return out
 
-    def _plan(self, left: SurveyLines, boats: Mapping[int, tuple[float, ...]]) -> list[Assignment]:
-        """``left`` allocated to ``boats`` by the planner; infill ids (``h<k>``) become infill
-        lines of the book (``i<n>``), each of their cells counted once more tried."""
+    def _route(self, left: SurveyLines, boats: Mapping[int, tuple[float, ...]]) -> SurveyPlan:
+        """``left`` allocated to ``boats`` by the planner, nothing of the book changed. A boat
+        outside the water the planner transits in (at the end of a line by the shore, in its
+        run-out) starts from the nearest point inside it: it goes there first."""
         from planner.errors import PlannerError
 
+        fleet = []
+        for v, p in sorted(boats.items()):
+            x, y = float(p[0]), float(p[1])
+            if not shapely.contains_xy(self._transit_water, x, y):
+                _, q = shapely.ops.nearest_points(shapely.Point(x, y), self._transit_water)
+                x, y = float(q.x), float(q.y)
+            fleet.append(Boat(v, (x, y), self.limits, float(p[2]) if len(p) > 2 else None))
         try:
-            plan = allocate(
-                left,
-                [
-                    Boat(
-                        v,
-                        (float(p[0]), float(p[1])),
-                        self.limits,
-                        float(p[2]) if len(p) > 2 else None,
-                    )
-                    for v, p in sorted(boats.items())
-                ],
-                self.water,
-            )
+            return allocate(left, fleet, self.water)
         except PlannerError as exc:
-            raise SurveyError(f"survey {self.survey_id}: cannot plan what is left: {exc}") from exc
+            first = exc
+        # a boat's heading can leave no room to turn onto what is near it (a short first leg):
+        # planned from its position alone, the route leaves on the bearing to its first waypoint
+        try:
+            return allocate(left, [replace(b, heading_rad=None) for b in fleet], self.water)
+        except PlannerError:
+            raise SurveyError(
+                f"survey {self.survey_id}: cannot plan what is left: {first}"
+            ) from first
+
+    def _book_plan(self, left: SurveyLines, plan: SurveyPlan) -> list[Assignment]:
+        """The planner's ``plan`` of ``left`` into the book: owners, and infill ids (``h<k>``)
+        as infill lines of the book (``i<n>``), each of their cells counted once more tried."""
         out = []
         tried: set[tuple[int, int]] = set()  # a cell counts one try a round, however many rows
         for b in plan.boats:
@@ -468,9 +534,10 @@ class SurveyBook:
         return lid
 
     def _sailable_spans(
-        self, p0: np.ndarray, p1: np.ndarray
+        self, p0: np.ndarray, p1: np.ndarray, water: Region | None = None
     ) -> list[tuple[np.ndarray, np.ndarray]]:
-        cut = self._sailable.intersection(shapely.LineString([p0, p1]))
+        sea = self._sailable if water is None else water
+        cut = sea.intersection(shapely.LineString([p0, p1]))
         out = []
         for g in getattr(cut, "geoms", [cut]):
             if isinstance(g, shapely.LineString) and g.length > 0:
@@ -491,15 +558,16 @@ class SurveyBook:
         if not boats:
             raise SurveyError(f"survey {self.survey_id}: no boat to sail what is left")
         left = self.remaining()
+        plan = None if left is None else self._route(left, boats)  # raises before any change
         for ln in self.book.values():
             if ln.state != "done":
                 ln.vessel, ln.order = None, -1
         for ln in self.infill.values():  # replanned: what was given is behind, or in `left`
             ln.state = "done"
         self.boats = set(boats)
-        if left is None:
+        if left is None or plan is None:
             return []
-        out = self._plan(left, boats)
+        out = self._book_plan(left, plan)
         # with the grid deciding, a boat given nothing now stays: it is asked for infill when
         # the busy boats free the cells they hold
         self.boats = set(boats) if self.by_data else {a.vessel for a in out}

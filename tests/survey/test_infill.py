@@ -229,3 +229,19 @@ def test_a_loss_reallocates_but_not_while_as_many_are_lost_as_heard_and_back_wai
     assert core.assigned == []
     desk.tick(161.0)  # heard for 21 s: back, a share for it
     assert 2 in core.assigned and book.reallocations == 3
+
+
+def test_neighbouring_holidays_in_one_band_make_one_line_and_bands_are_whole_rows():
+    book = _book()
+    a = _rect(10, 20, 12, 14)  # x 50..100, y 60..70
+    b = _rect(22, 32, 13, 15)  # x 110..160, y 65..75: 10 m along, 5 m across from the first
+    far = _rect(44, 50, 12, 14)  # x 220..250, the same band, 60 m on
+    _feed(book, _cells(0, 60, 0, 29, skip=a | b | far))
+    left = book.plan_infill(set())
+    assert left is not None and len(left) == 2
+    (x0, y0), (x1, y1) = left.xy_m[np.argmin(left.xy_m[:, 0, 0])]
+    assert x0 == pytest.approx(40.0) and x1 == pytest.approx(170.0)  # over both, 10 m beyond
+    assert 65.0 < y0 < 70.0  # between the two, weighted by their lengths
+    # one band, one row of the planner's boustrophedon: sailed along, no U-turn between them
+    assert left.row[0] == left.row[1] and float(left.row[0]).is_integer()
+    assert book.allocate_infill({1: (-30.0, 60.0, 0.0)}, busy=set())
