@@ -241,7 +241,7 @@ def test_neighbouring_holidays_in_one_band_make_one_line_and_bands_are_whole_row
     assert left is not None and len(left) == 2
     (x0, y0), (x1, y1) = left.xy_m[np.argmin(left.xy_m[:, 0, 0])]
     assert x0 == pytest.approx(40.0) and x1 == pytest.approx(170.0)  # over both, 10 m beyond
-    assert 65.0 < y0 < 70.0  # between the two, weighted by their lengths
+    assert 65.0 < y0 < 70.0 and y1 == pytest.approx(y0)  # between the two, by their lengths
     # one band, one row of the planner's boustrophedon: sailed along, no U-turn between them
     assert left.row[0] == left.row[1] and float(left.row[0]).is_integer()
     assert book.allocate_infill({1: (-30.0, 60.0, 0.0)}, busy=set())
