@@ -109,7 +109,6 @@ def _write_gcs_config(
         # simulated time: the slots' guard grows with the speed (5 ms at real time).
         "[radio]",
         f"guard_s = {DEMO_GUARD_WALL_S * max(1.0, cfg.speed):.4f}",
-        *_survey_radio_lines(cfg),
         "",
     ]
     if mav_out_port is not None:
@@ -398,15 +397,6 @@ def run_demo(
     cfg.summary_path.parent.mkdir(parents=True, exist_ok=True)
     cfg.summary_path.write_text(json.dumps(summary, indent=2))
     return summary
-
-
-def _survey_radio_lines(cfg: DemoConfig) -> list[str]:
-    """A survey's depth slot share (:data:`gcs.demo.survey.DEPTH_BYTES_PER_S`)."""
-    if not cfg.survey:
-        return []
-    from .survey import DEPTH_BYTES_PER_S
-
-    return [f"depth_bytes_per_s = {DEPTH_BYTES_PER_S}"]
 
 
 def _path_spacing_m(cfg: DemoConfig) -> float:

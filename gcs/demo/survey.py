@@ -42,11 +42,6 @@ OVERLAP = 0.2
 #: 9600 baud radio its uplink (5 B a point) is what the boats wait for; at 5 m a turn of 8 m
 #: radius is flown within 0.4 m of its arc, and the lines are straight.
 PATH_SPACING_M = 5.0
-#: The depth slot's share a boat, B/s (the GCS's ``[radio] depth_bytes_per_s``; 8 by default):
-#: a 24 m swath at 2 m/s closes ~2.8 cells/s of 5 m on board (the swath's edges, the overlap),
-#: more than 8 B/s carries (the boats' queues dropped 15-30 % of their cells, every one a holiday
-#: to infill), while the 9600 baud channel is 15 % busy.
-DEPTH_BYTES_PER_S = 16.0
 #: The planning grid's step over the area, m (the live grid's cell).
 PLANNING_STEP_M = 5.0
 
@@ -172,7 +167,6 @@ def write_report(cfg: DemoConfig, log) -> dict | None:
 
 
 __all__ = [
-    "DEPTH_BYTES_PER_S",
     "DROP_AT",
     "OVERLAP",
     "PATH_SPACING_M",
