@@ -23,7 +23,9 @@ taken from it but for a reason):
   not the boats: a lost boat sails on along its route; counted in ``radio_waits``; a boat lost for
   a few seconds, as a lossy link's boats often are, does not count); *a boat back* whose lines went
   to the others, once heard again for :data:`BACK_AFTER_S`: the same, with it (a link that flickers
-  does not reallocate at every flicker). Nothing else reallocates everyone.
+  does not reallocate at every flicker). After one of these, the next waits
+  ``reallocate_after_s`` (``calm_waits``): boats lost one after another behind a failing radio
+  get one new plan, not one each. Nothing else reallocates everyone.
 - *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, and none of
   its cells came in for as long: the last cells it passed, queued on board while the radio was
   busy, are in) while the grid decides coverage: it is given infill over the holidays
@@ -135,6 +137,7 @@ class SurveyDesk:
         self._finished_at: dict[int, float] = {}  # vessel -> when its route was first seen ended
         self._parked: set[int] = set()  # idle boats told to hold, with nothing to infill
         self._cells_at: dict[int, float] = {}  # vessel -> when its last cells came in (s)
+        self._calm_until: dict[str, float] = {}  # survey -> no loss/back reallocation before (s)
         self.keel = KeelWatch()  # under-keel safety of the surveys' boats (config.min_depth_m)
         self._keel_actions: list = []
 
@@ -443,7 +446,10 @@ class SurveyDesk:
             idle = {v for v in book.boats - gone if self._finished(v, now_s, book.by_data)}
             if now_s < self._retry_at.get(sid, -math.inf):
                 continue
-            if gone or back:
+            if (gone or back) and now_s < self._calm_until.get(sid, -math.inf):
+                self.stats["calm_waits"] = self.stats.get("calm_waits", 0) + 1
+            elif gone or back:
+                self._calm_until[sid] = now_s + wait
                 dropped |= gone
                 dropped -= back
                 keep = sorted((book.boats - gone) | back)
