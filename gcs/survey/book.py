@@ -55,6 +55,7 @@ from __future__ import annotations
 import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import shapely
@@ -410,7 +411,7 @@ class SurveyBook:
         h = self.lines.heading_rad
         u, v = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
         gap = 2.0 * run_out_m(self.limits)
-        items = []
+        items: list[list[Any]] = []  # [offset across m, along from m, along to m, [ci], [cj]]
         for p0, p1, ci, cj in rows:
             a0, a1 = sorted((float(p0 @ u), float(p1 @ u)))
             items.append([0.5 * float((p0 + p1) @ v), a0, a1, [ci], [cj]])
