@@ -14,12 +14,33 @@ It returns what to publish as ``(survey id, kind, payload)`` with kind ``plan``,
 Soundings (the core's :class:`~gcs.core.model.Soundings` actions) go into the live grid of every
 survey the vessel sails (:meth:`SurveyBook.add_soundings`); each tick then puts the grid's changed
 tiles (kind ``grid/<ti>_<tj>``, :mod:`gcs.survey.tiles`) and its summary (kind ``bathymetry``).
-Infill: once the grid decides coverage (:attr:`SurveyBook.by_data`), the holidays are what is
-left to sail, so the ``auto`` policy shares them out as it shares a lost boat's lines: when a boat
-has been at the end of its route for :attr:`DeskConfig.infill_settle_s` (the last cells it passed
-are still on their way) while work is left, until the target coverage is reached. The operator's
-``{"verb": "survey", "action": "infill", "id": ...}`` does the same at once; ``action: "grid"``
-asks for full tiles at the next put.
+**The rules of the ``auto`` policy** (a hydrographer's: a route a boat is sailing is never
+taken from it but for a reason):
+
+- *A boat lost* for :attr:`DeskConfig.reallocate_after_s`: everything left is allocated again to
+  the others (:meth:`SurveyBook.allocate`; a boat on a line carries on along it), unless half or
+  more of a survey's boats (of three or more) have been lost that long at once (that is the radio,
+  not the boats: a lost boat sails on along its route; counted in ``radio_waits``; a boat lost for
+  a few seconds, as a lossy link's boats often are, does not count); *a boat back* whose lines went
+  to the others, once heard again for :data:`BACK_AFTER_S`: the same, with it (a link that flickers
+  does not reallocate at every flicker). After one of these, the next waits
+  ``reallocate_after_s`` (``calm_waits``): boats lost one after another behind a failing radio
+  get one new plan, not one each. Nothing else reallocates everyone.
+- *A boat idle* (at the end of its route for :attr:`DeskConfig.infill_settle_s`, and none of
+  its cells came in for as long: the last cells it passed, queued on board while the radio was
+  busy, are in) while the grid decides coverage: it is given infill over the holidays
+  nobody holds, with the other idle boats only (:meth:`SurveyBook.allocate_infill`); the routes of
+  the boats still sailing, and the cells of their lines, are left alone. An idle boat given
+  nothing holds station (once) and is asked again at each update, since a busy boat finishing
+  frees the cells it held.
+- Without soundings, an idle boat while work it held is left (track lost across a restart of the
+  GCS) shares that work again among everyone, as before.
+- Nothing is allocated once the survey is complete (:attr:`SurveyBook.complete`: the target
+  share of the surveyable cells compliant, or nothing a boat can reach left to sail).
+
+The operator's ``{"verb": "survey", "action": "infill", "id": ...}`` gives infill at once to the
+boats named (default: the survey's boats not lost), whatever they sail; ``action: "grid"`` asks
+for full tiles at the next put.
 """
 
 from __future__ import annotations
@@ -42,6 +63,8 @@ from .tiles import TileFeed, bathymetry_payload
 POLICIES = ("auto", "manual")
 #: After a reallocation that could not be planned, the next try waits this long (s).
 RETRY_S = 30.0
+#: A boat whose lines went to the others is back once heard again this long without a loss (s).
+BACK_AFTER_S = 20.0
 
 
 @dataclass(frozen=True)
@@ -101,7 +124,7 @@ class SurveyDesk:
         self.dirty: set[str] = set()
         self._next_update_s = -math.inf
         self._out: list[tuple[str, str, dict]] = []
-        self._back: set[int] = set()  # boats found again since the last tick
+        self._back: dict[int, float] = {}  # boat -> when it was found again (s)
         self.stats = {"reallocations": 0, "assign_errors": 0, "reallocation_errors": 0}
         self.last_error: str | None = None
         self._dropped: dict[
@@ -112,6 +135,9 @@ class SurveyDesk:
         ] = {}  # survey -> no reallocation before (s): after a failure
         self._feeds: dict[str, TileFeed] = {}  # survey -> what its grid has put on the bus
         self._finished_at: dict[int, float] = {}  # vessel -> when its route was first seen ended
+        self._parked: set[int] = set()  # idle boats told to hold, with nothing to infill
+        self._cells_at: dict[int, float] = {}  # vessel -> when its last cells came in (s)
+        self._calm_until: dict[str, float] = {}  # survey -> no loss/back reallocation before (s)
         self.keel = KeelWatch()  # under-keel safety of the surveys' boats (config.min_depth_m)
         self._keel_actions: list = []
 
@@ -240,7 +266,7 @@ class SurveyDesk:
         boats = sorted(vids) if vids else sorted(book.boats - set(self.lost))
         if not boats:
             raise CommandError(f"survey: {sid!r} has no boat to infill with", "survey", "vessels")
-        return self.status(book), self._reallocate(book, boats, now_s)
+        return self.status(book), self._give_infill(book, boats, now_s, raise_errors=True)
 
     # ------------------------------------------------------------ under-keel safety
     def _keel_ahead(self, book: SurveyBook, now_s: float) -> list:
@@ -305,6 +331,9 @@ class SurveyDesk:
             except CommandError:
                 self.stats["assign_errors"] += 1
                 raise
+        for a in plan:
+            self._parked.discard(a.vessel)
+            self._finished_at.pop(a.vessel, None)
         for vid in set(vids) - {a.vessel for a in plan}:
             if vid in self.core.vessels:
                 actions += self.core.set_mode(vid, 4)  # nothing left for it: hold
@@ -357,6 +386,8 @@ class SurveyDesk:
                 if a.vid in book.boats or a.vid in book.tracks:
                     book.observe(a.vid, x, y)
         elif isinstance(a, Soundings):
+            if a.report.cells:
+                self._cells_at[a.vid] = now_s
             surveying = False
             for book in self.surveys.values():
                 if a.vid in book.boats or a.vid in book.tracks:
@@ -371,10 +402,11 @@ class SurveyDesk:
                     self._keel_actions += self._keel_hold(alert, now_s)
         elif isinstance(a, Alive):
             if a.alive:
-                self.lost.pop(a.vid, None)
-                self._back.add(a.vid)
+                if self.lost.pop(a.vid, None) is not None:
+                    self._back.setdefault(a.vid, now_s)
             else:
                 self.lost.setdefault(a.vid, now_s)
+                self._back.pop(a.vid, None)
 
     def tick(self, now_s: float) -> list:
         """Update coverage when due; with the ``auto`` policy, reallocate. Returns core actions."""
@@ -398,23 +430,26 @@ class SurveyDesk:
                 continue
             wait = self.config.reallocate_after_s
             gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}
+            n = len(book.boats)
+            if gone and n > 2 and 2 * len(gone) >= n:
+                self.stats["radio_waits"] = self.stats.get("radio_waits", 0) + 1
+                gone = set()  # half the boats or more silent that long: the radio, not the boats
             dropped = self._dropped.setdefault(sid, set())
             # back: a boat whose lines went to the others because it was lost (not one that simply
-            # had nothing left: it would be "back" at every flicker of its link)
-            back = {v for v in self._back if v in dropped and v not in self.lost}
-            # a boat at the end of its route while work it held is left (holidays, or track lost
-            # across a restart of the GCS): that work is shared again
+            # had nothing left: it would be "back" at every flicker of its link), heard again for
+            # BACK_AFTER_S
+            back = {
+                v
+                for v, t in self._back.items()
+                if v in dropped and v not in self.lost and now_s - t >= BACK_AFTER_S
+            }
             idle = {v for v in book.boats - gone if self._finished(v, now_s, book.by_data)}
-            if idle and not (gone or back):
-                left = book.remaining()
-                owners = (
-                    set()
-                    if left is None
-                    else {book.book[lid.split("/")[0]].vessel for lid in left.ids}
-                )
-                if not owners & (idle | {None}):
-                    idle = set()
-            if (gone or back or idle) and now_s >= self._retry_at.get(sid, -math.inf):
+            if now_s < self._retry_at.get(sid, -math.inf):
+                continue
+            if (gone or back) and now_s < self._calm_until.get(sid, -math.inf):
+                self.stats["calm_waits"] = self.stats.get("calm_waits", 0) + 1
+            elif gone or back:
+                self._calm_until[sid] = now_s + wait
                 dropped |= gone
                 dropped -= back
                 keep = sorted((book.boats - gone) | back)
@@ -425,18 +460,84 @@ class SurveyDesk:
                         self.stats["reallocation_errors"] += 1  # tried again after RETRY_S
                         self.last_error = str(exc)
                         self._retry_at[sid] = now_s + RETRY_S
-        self._back = set()
+            elif idle and book.by_data:
+                actions += self._give_infill(book, sorted(idle), now_s)
+            elif idle and self._holds_work(book, idle):
+                try:
+                    actions += self._reallocate(book, sorted(book.boats), now_s)
+                except CommandError as exc:
+                    self.stats["reallocation_errors"] += 1
+                    self.last_error = str(exc)
+                    self._retry_at[sid] = now_s + RETRY_S
+        for v in [v for v in self._back if not any(v in d for d in self._dropped.values())]:
+            del self._back[v]  # found again, but nothing of its went to the others
+        return actions
+
+    @staticmethod
+    def _holds_work(book: SurveyBook, idle: set[int]) -> bool:
+        """Without soundings: whether work left is held by an idle boat, or by nobody."""
+        left = book.remaining()
+        if left is None:
+            return False
+        owners = {book.book[lid.split("/")[0]].vessel for lid in left.ids}
+        return bool(owners & (idle | {None}))
+
+    def _give_infill(
+        self, book: SurveyBook, vids: list[int], now_s: float, raise_errors: bool = False
+    ) -> list:
+        """Infill for the boats ``vids`` only (the others' routes untouched); boats given nothing
+        hold station, once."""
+        boats = {v: p for v in vids if (p := self.position(v)) is not None}
+        busy = book.boats - set(boats)
+        try:
+            plan = book.allocate_infill(boats, busy)
+        except SurveyError as exc:
+            if raise_errors:
+                raise CommandError(str(exc), "survey", "vessels") from exc
+            self.stats["reallocation_errors"] += 1
+            self.last_error = str(exc)
+            self._retry_at[book.survey_id] = now_s + RETRY_S
+            return []
+        actions: list = []
+        for a in plan:
+            try:
+                actions += self.core.assign_path(a.vessel, a.waypoints_xy_m, geofence=book.water)
+                actions += self.core.start(a.vessel)
+            except CommandError as exc:
+                self.stats["assign_errors"] += 1
+                if raise_errors:
+                    raise
+                self.last_error = str(exc)
+                continue
+            self._parked.discard(a.vessel)
+            self._finished_at.pop(a.vessel, None)
+        for vid in sorted(set(boats) - {a.vessel for a in plan} - self._parked):
+            if vid in self.core.vessels:
+                actions += self.core.set_mode(vid, 4)  # nothing to infill now: hold
+            self._parked.add(vid)
+        if plan:
+            self.stats["infill_rounds"] = self.stats.get("infill_rounds", 0) + 1
+            self.dirty.add(book.survey_id)
+            self._out += [
+                (book.survey_id, "plan", plan_payload(book)),
+                (book.survey_id, "lines", lines_payload(book)),
+            ]
         return actions
 
     def _finished(self, vid: int, now_s: float = math.inf, settle: bool = False) -> bool:
         """Whether boat ``vid`` is at the end of its route (with ``settle``: for
-        ``infill_settle_s`` already, so the last cells it passed are in)."""
+        ``infill_settle_s`` already, and none of its cells came in for as long, so the last cells it
+        passed are in)."""
         v = self.core.vessels.get(vid)
         if not (v is not None and v.path is not None and v.path.finished):
             self._finished_at.pop(vid, None)
             return False
         since = self._finished_at.setdefault(vid, now_s)
-        return not settle or now_s - since >= self.config.infill_settle_s
+        wait = self.config.infill_settle_s
+        # settled: at its end that long, and no cell of its for that long (what it queued on board
+        # while the radio was busy has come in: a hole behind it is a hole, not cells in flight)
+        quiet = now_s - self._cells_at.get(vid, -math.inf) >= wait
+        return not settle or (now_s - since >= wait and quiet)
 
     def _put_grid(self, book: SurveyBook) -> bool:
         """Queue the grid's changed tiles and its summary for the bus; whether there were any."""
@@ -467,4 +568,4 @@ class SurveyDesk:
             ]
 
 
-__all__ = ["POLICIES", "DeskConfig", "SurveyDesk"]
+__all__ = ["BACK_AFTER_S", "POLICIES", "DeskConfig", "SurveyDesk"]
