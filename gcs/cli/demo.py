@@ -20,7 +20,7 @@ HELP = (
 #: The default limits, simulated s: the Limfjord mission takes the demo's boats 9 min; the survey
 #: (4 boats, one dropped at half coverage) about 25 (its plan: 14.9 min for 4 boats).
 MISSION_DURATION_S = 900.0
-SURVEY_DURATION_S = 2400.0
+SURVEY_DURATION_S = 3600.0
 
 #: Without a terminal, a progress line every this many simulated seconds.
 PROGRESS_EVERY_S = 10.0
@@ -56,7 +56,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="S",
-        help="simulated seconds at most (default 900; 2400 with --survey; the demo ends when every "
+        help="simulated seconds at most (default 900; 3600 with --survey; the demo ends when every "
         "boat finishes, or the survey is complete)",
     )
     parser.add_argument(

@@ -33,6 +33,10 @@ class DemoConfig:
     # The sea floor under a survey's boats (oceano sim --seabed): a GeoTIFF, netCDF or XYZ file,
     # or None for the bundled synthetic Limfjord seabed; each boat carries a multibeam over it.
     seabed: str | None = None
+    # Whether a survey's boats carry their multibeams (coverage then comes from the soundings'
+    # compliant cells); False: a survey judged by the tracks with a constant swath, as before the
+    # boats could sound (issue 18's survey).
+    sonar: bool = True
     # A run longer than a mission (benchmarks/soak.py --demo): a boat that finished is assigned its
     # mission again (gcs.demo.reassign), so only duration_s ends the run; files as a season keeps
     # them.

@@ -109,6 +109,8 @@ def _write_gcs_config(
         # simulated time: the slots' guard grows with the speed (5 ms at real time).
         "[radio]",
         f"guard_s = {DEMO_GUARD_WALL_S * max(1.0, cfg.speed):.4f}",
+        # (a survey without sonars sends no depth cells: no depth slot)
+        *(["depth_bytes_per_s = 0"] if cfg.survey and not cfg.sonar else []),
         "",
     ]
     if mav_out_port is not None:
@@ -402,7 +404,7 @@ def run_demo(
 def _path_spacing_m(cfg: DemoConfig) -> float:
     """The GCS's sub-waypoint spacing: the survey's own (:data:`gcs.demo.survey.PATH_SPACING_M`)
     with ``--survey``, else the demo's."""
-    if cfg.survey:
+    if cfg.survey and cfg.sonar:
         from .survey import PATH_SPACING_M
 
         return max(cfg.spacing_m, PATH_SPACING_M)
@@ -580,7 +582,7 @@ def _run(
                 str(cfg.seed + 7),
                 "--duration",
                 str(cfg.duration_s),
-                *_sonar_args(cfg),
+                *(_sonar_args(cfg) if cfg.sonar else []),
             ],
         )
     procs.start(
@@ -601,7 +603,7 @@ def _run(
             str(cfg.out / "sim_summary.json"),
             "--duration",
             str(cfg.duration_s),
-            *(_sonar_args(cfg) if cfg.survey else []),
+            *(_sonar_args(cfg) if cfg.survey and cfg.sonar else []),
         ],
     )
     if cfg.standard_boats:

@@ -42,6 +42,9 @@ OVERLAP = 0.2
 #: 9600 baud radio its uplink (5 B a point) is what the boats wait for; at 5 m a turn of 8 m
 #: radius is flown within 0.4 m of its arc, and the lines are straight.
 PATH_SPACING_M = 5.0
+#: Without sonars (``DemoConfig.sonar`` False) the survey is judged by the tracks: lines for a
+#: constant 40 m swath, a lost boat's lines moved after 30 s.
+TRACK_SWATH_M, TRACK_OVERLAP, TRACK_REALLOCATE_AFTER_S = 40.0, 0.1, 30.0
 #: The planning grid's step over the area, m (the live grid's cell).
 PLANNING_STEP_M = 5.0
 
@@ -78,7 +81,10 @@ def planning_swath_m(cfg: DemoConfig) -> tuple[float, float]:
 def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
     """The GCS config's survey part: its top-level keys (a state DB) and its ``[survey]`` table."""
     vessels = ", ".join(str(v) for v in range(1, cfg.boats + 1))
-    swath_m, _ = planning_swath_m(cfg)
+    if not cfg.sonar:  # the tracks with a constant swath judge it (no depth slot: gcs.demo.run)
+        swath_m, overlap, wait = TRACK_SWATH_M, TRACK_OVERLAP, TRACK_REALLOCATE_AFTER_S
+    else:
+        swath_m, overlap, wait = planning_swath_m(cfg)[0], OVERLAP, REALLOCATE_AFTER_S
     return (
         ['state_db = "gcs.db"'],
         [
@@ -87,9 +93,9 @@ def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
             f"vessels = [{vessels}]",
             f'id = "{SURVEY_ID}"',
             f"swath_m = {swath_m:.2f}",
-            f"overlap = {OVERLAP}",
+            f"overlap = {overlap}",
             'policy = "auto"',
-            f"reallocate_after_s = {REALLOCATE_AFTER_S}",
+            f"reallocate_after_s = {wait}",
             "",
         ],
     )

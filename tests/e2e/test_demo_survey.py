@@ -96,6 +96,7 @@ def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line
     cfg = DemoConfig(
         boats=4,
         survey=True,
+        sonar=False,  # judged by the tracks (issue 18); the soundings' survey: test_demo_bathymetry
         loss=0.05,
         speed=10.0,
         duration_s=2400.0,
