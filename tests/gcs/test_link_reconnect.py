@@ -134,10 +134,9 @@ def test_a_udp_peer_that_goes_away_is_counted_not_fatal():
         link = await open_link(f"udpout:127.0.0.1:{port}", lambda d, a: None)
         assert isinstance(link, UdpLink)
         try:
-            for _ in range(5):
-                link.send(b"hello")
-                await asyncio.sleep(0.02)  # the ICMP answer comes back through the loop
-            assert link.unreachable >= 1 and link.health()["unreachable"] == link.unreachable
+            link.send(b"hello")  # the kernel's port-unreachable answer comes back through the loop
+            await wait_until_async(lambda: link.unreachable >= 1, "the unreachable peer counted")
+            assert link.health()["unreachable"] == link.unreachable
             assert link.last_error and link.connected
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as peer:
                 peer.bind(("127.0.0.1", port))  # the peer is back
