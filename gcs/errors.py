@@ -19,8 +19,9 @@ Each class is also the built-in it resembles, so a caller may catch either::
     │   └── StandardTimeout(TimeoutError)
     ├── DemoError(RuntimeError)          a demo process failed to start or died
     ├── SurveyError(ValueError)          a fleet survey that cannot be planned or restored
-    │   └── GridError                    a bathymetry grid input refused (an S-44 order, a lattice)
-    │       └── GridRecordError          a survey's grid record that is not valid (corrupt, too big)
+    │   ├── GridError                    a bathymetry grid input refused (an S-44 order, a lattice)
+    │   │   └── GridRecordError          a survey's grid record that is not valid (corrupt, too big)
+    │   └── MergeError                   a sounding log, tlog or live grid the final merge refuses
     ├── ExportError(OSError)             a chart file (GeoTIFF, netCDF, PNG) that cannot be written
     ├── AdoptError(ValueError)           a path from the bus a standby cannot take as a mission
     └── BusError                         the Zenoh side
@@ -138,6 +139,11 @@ class GridRecordError(GridError):
     """A survey's live-grid record that is not valid (bad base64, a wrong length, an index out of
     the area, a value not finite): names the survey and the field. A :class:`SurveyError`, so the
     shell counts it with the other records it cannot restore."""
+
+
+class MergeError(SurveyError):
+    """A sounding log, a tlog or a live grid that cannot be merged; names the file and why
+    (:mod:`gcs.survey.merge`, :mod:`gcs.survey.regeo`)."""
 
 
 class ExportError(GcsError, OSError):
