@@ -10,8 +10,9 @@ messages, and the tree needs a few dozen of them. The face re-exports
 - the MAVLink object and its message base (``MAVLink``, ``MAVLink_message``, ``mavlink_map``);
 - the message classes and ids that the tree sends or dispatches on;
 - the enum values it reads or writes (MAV_CMD, MAV_RESULT, MAV_MISSION, the OCEANO_* flags);
-- the typed layer of dialect's own modules (:mod:`dialect.messages`, :mod:`dialect.stream`,
-  :mod:`dialect.signing`, :mod:`dialect.errors`, ...), which stay importable as modules too.
+- the typed layer of dialect's own modules (:mod:`dialect.messages`, :mod:`dialect.uplink`,
+  :mod:`dialect.fields`, :mod:`dialect.stream`, :mod:`dialect.signing`, :mod:`dialect.errors`,
+  ...), which stay importable as modules too.
 
 The face is lazy (PEP 562 ``__getattr__``): importing the generated module costs about half a
 second, and ``estimator`` and ``planner`` import ``dialect.angles`` without needing a single
@@ -226,18 +227,12 @@ _GENERATED = frozenset(_CORE + _MESSAGE_IDS + _MESSAGES + _ENUMS)
 _OWN = {
     "angles": ("wrap_angle",),
     "errors": ("BatchOverflowError", "DialectDecodeError", "DialectError", "DialectRangeError"),
+    "fields": ("GCS_COMPONENT_ID", "GCS_SYSTEM_ID", "VESSEL_COMPONENT_ID", "Result", "Valid"),
     "messages": (
-        "GCS_COMPONENT_ID",
-        "GCS_SYSTEM_ID",
-        "VESSEL_COMPONENT_ID",
         "DepthCells",
-        "JoinWindow",
         "PathAck",
-        "PathWindow",
-        "Result",
         "SampleBatch",
         "Telemetry",
-        "Valid",
         "VesselSample",
         "from_mavlink",
     ),
@@ -245,6 +240,7 @@ _OWN = {
     "soundings": ("CellSummary", "DepthReport"),
     "signing": ("SignatureVerifier", "SigningKeyError", "load_key"),
     "stream": ("BadFrame", "BadKind", "Encoder", "Frame", "FrameParser"),
+    "uplink": ("JoinWindow", "PathWindow"),
 }
 _OWN_MODULE = {name: module for module, names in _OWN.items() for name in names}
 
