@@ -2,8 +2,8 @@
 
 :func:`fleet_step` walks the B samples of one :meth:`FleetFilter.step
 <estimator.fleet.FleetFilter.step>` one vessel at a time and does, for each, what the numpy
-path (``FleetFilter._predict_update`` with :func:`estimator.measurement.prepare`) does for
-the whole batch:
+path (:mod:`estimator.fleet_numpy`'s ``NumpyStep._predict_update`` with
+:func:`estimator.measurement.prepare`) does for the whole batch:
 
 1. a vessel without a prior initialises from its first sample with a position
    (:func:`estimator.measurement.initial_state`, isotropic); time policy: a sample not
@@ -333,7 +333,7 @@ def fleet_step(
             samples[i, 0] += 1
             accepted[b] = True
             continue
-        # ---- time policy (FleetFilter._step_chunk)
+        # ---- time policy (NumpyStep.chunk)
         if not t_s[b] > t[i]:
             late[b] = True
             samples[i, 1] += 1
@@ -397,7 +397,7 @@ def fleet_step(
                 f = (1.0, dt, f02, 0.0, 1.0, f12, 0.0, 0.0, f22)
                 qu = (q00, q01, q02, q11, q12, q22)
 
-            # ---- predict x = F x, P = F P Fᵀ + Q (FleetFilter._predict_update)
+            # ---- predict x = F x, P = F P Fᵀ + Q (NumpyStep._predict_update)
             for c in range(3):
                 xa[c, a] = (
                     f[3 * c] * x[0, a, i] + f[3 * c + 1] * x[1, a, i] + f[3 * c + 2] * x[2, a, i]
@@ -458,7 +458,7 @@ def fleet_step(
                 if code[m] == _GATE:
                     code[m] = _NO_HEADING
 
-        # ---- sequential scalar Joseph updates of the used components (FleetFilter.
+        # ---- sequential scalar Joseph updates of the used components (NumpyStep.
         # _predict_update): with p = P e_j, s = p_j + r, w = 1 / s:
         # x += p w y, P -= w (2 - s w) p pᵀ. Masked ones have gain 0 there and change nothing.
         for j in range(3):

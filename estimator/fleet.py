@@ -6,9 +6,10 @@ isotropic acceleration noise bound (see :mod:`estimator.measurement`), ``R`` is
 diagonal. So the fleet stores, per vessel and axis, the three state entries and the six
 unique entries of the 3×3 covariance, entry-major: ``x[comp, axis, slot]`` and
 ``P[entry, axis, slot]``. Every operation then is an elementwise numpy op on contiguous
-``(3, B)`` arrays, with no batched small-matrix products (which numpy runs slowly). Over
-600 lines as one responsibility: this storage layout and the predict/update written for it
-(the slot allocator, the gating and the masks all index the same arrays).
+``(3, B)`` arrays, with no batched small-matrix products (which numpy runs slowly). The
+layout and the numpy predict/update written for it are :mod:`estimator.fleet_numpy`; this
+module is the filter itself: its slots, :meth:`~FleetFilter.step` and
+:meth:`~FleetFilter.step_sequence`, and the glue of the compiled backend.
 
 The update processes the (at most three) scalar measurements of each block in
 sequence, which for a diagonal ``R`` is algebraically the batch update. Per scalar
@@ -23,11 +24,11 @@ uses the conservative bound ``max(σ²) I`` where the vessel filter rotates exac
 Time policy as the vessel filter: samples not strictly after the slot's last time are
 dropped and counted as late.
 
-Two backends compute the step. The numpy code in this module is the reference (and the
-fallback): about 250 array operations per step, whatever the batch size, so a small batch
-costs about as much as a thousand vessels. The compiled backend (:mod:`estimator._kernel`,
-numba) runs the same arithmetic as one loop over the batch, first samples included; only
-drag-model steps beyond the series' range (scipy's expm) stay in numpy.
+Two backends compute the step. The numpy code (:mod:`estimator.fleet_numpy`) is the
+reference (and the fallback): about 250 array operations per step, whatever the batch size,
+so a small batch costs about as much as a thousand vessels. The compiled backend
+(:mod:`estimator._kernel`, numba) runs the same arithmetic as one loop over the batch, first
+samples included; only drag-model steps beyond the series' range (scipy's expm) stay in numpy.
 """
 
 from __future__ import annotations
@@ -42,22 +43,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dialect.angles import wrap_angle
 from estimator.config import EstimatorConfig
 from estimator.errors import EstimatorConfigError, EstimatorShapeError, EstimatorVesselError
-from estimator.measurement import REASONS, initial_state, prepare, sensor_variances
-from estimator.models import DragModel, Entries, make_model
+from estimator.fleet_numpy import DIAG, UI, UNIQUE, FleetArrays, NumpyStep
+from estimator.measurement import REASONS, sensor_variances
+from estimator.models import DragModel, make_model
 
 #: Environment variable choosing the default backend of :class:`FleetFilter`.
 BACKEND_ENV = "OCEANO_ESTIMATOR_BACKEND"
 BACKENDS = ("auto", "numba", "numpy")
-
-_UNIQUE = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-_UI = {ij: n for n, ij in enumerate(_UNIQUE)} | {(j, i): n for n, (i, j) in enumerate(_UNIQUE)}
-# measurement component (0..7, plus a zero pad at 8) laid out as [comp, axis]
-_DIAG = np.array([0, 3, 5])
-# measurement rows holding component j (position, rate, acceleration) of the x, y, yaw axes
-_ROWS = (np.array([0, 3, 6]), np.array([1, 4, 7]), np.array([2, 5]))
 
 
 @dataclass(frozen=True)
@@ -105,53 +99,7 @@ def _outputs(
 _NO_FQ = np.zeros((0, 3, 15))  # the compiled kernel evaluates the model itself
 _NO_OUT = np.zeros((0, 9))  # no per-sample posteriors wanted
 
-#: A term of :func:`_lin`: (coefficient, value); a None coefficient is 1.
-Term = tuple[np.ndarray | float | None, np.ndarray]
-
-
-def _lin(terms: Sequence[Term], *, acc: np.ndarray | None = None, own: bool = False) -> np.ndarray:
-    """``acc + Σ coef * value`` (coef None means 1), accumulated in place.
-
-    ``acc`` must be an array the caller owns. Without it, the result may alias an input
-    value (a single coefficient-one term) unless ``own`` asks for a fresh array.
-    """
-    for coef, val in terms:
-        if acc is None:
-            if coef is None:
-                acc = val.copy() if own or len(terms) > 1 else val
-            else:
-                acc = coef * val
-        elif coef is None:
-            acc += val
-        else:
-            t = coef * val
-            acc += t
-    if acc is None:  # no terms: the callers always pass some
-        raise EstimatorShapeError("_lin: no terms to add")
-    return acc
-
-
-def _lin_into(terms: Sequence[Term], out: np.ndarray, tmp: np.ndarray) -> np.ndarray:
-    """``out = Σ coef * value`` (coef None means 1), in the same order of operations as
-    :func:`_lin`; ``tmp`` is scratch of ``out``'s shape."""
-    (coef, val), rest = terms[0], terms[1:]
-    if coef is None:
-        np.copyto(out, val)
-    else:
-        np.multiply(coef, val, out=out)
-    for coef, val in rest:
-        if coef is None:
-            out += val
-        else:
-            np.multiply(coef, val, out=tmp)
-            out += tmp
-    return out
-
-
-# Pass 0 of the update reads P[0, b] for entry (a, b): entries (1, 1), (1, 2), (2, 2)
-# go before the row-0 entries they read; passes 1 and 2 read copies.
-_ORDER = (((1, 1), (1, 2), (2, 2), (0, 0), (0, 1), (0, 2)), _UNIQUE, _UNIQUE)
-_UNIQUE_ROWS, _UNIQUE_COLS = (list(ix) for ix in zip(*_UNIQUE))
+_UNIQUE_ROWS, _UNIQUE_COLS = (list(ix) for ix in zip(*UNIQUE))  # Q's unique entries, gathered
 
 
 def _load_kernel(backend: str | None) -> ModuleType | None:
@@ -214,11 +162,7 @@ class FleetFilter:
         self._masked = np.zeros((cap, len(REASONS)), dtype=np.int64)
         self._samples = np.zeros((cap, 3), dtype=np.int64)  # updates, late, uninitialised
         self._stamp = np.zeros(cap, dtype=np.intp)
-        pat = self.model.pattern
-        self._pattern = pat
-        self._cols = [[j for j in range(3) if pat[i][j]] for i in range(3)]
-        # FP[i, k] is read by the unique entries (i, j), j >= i, for k in cols[j]
-        self._fp_cols = [sorted({k for j in range(i, 3) for k in self._cols[j]}) for i in range(3)]
+        self._numpy = NumpyStep(self.model, self.config)  # the reference backend
 
     # ----------------------------------------------------------------- slots
     def _grow(self, need: int) -> None:
@@ -273,7 +217,7 @@ class FleetFilter:
                 raise EstimatorShapeError("P0 must be block-diagonal over the (x, y, yaw) axes")
             for a in range(3):
                 self._x[:, a, i] = x0[3 * a : 3 * a + 3]
-                for n, (r, c) in enumerate(_UNIQUE):
+                for n, (r, c) in enumerate(UNIQUE):
                     self._P[n, a, i] = P0[3 * a + r, 3 * a + c]
             self._t[i] = 0.0 if t0_s is None else float(t0_s)
             self._init[i] = True
@@ -309,7 +253,7 @@ class FleetFilter:
         x = self._x[:, :, index].T.reshape(9).copy()
         P = np.zeros((9, 9))
         for a in range(3):
-            for (r, c), n in _UI.items():
+            for (r, c), n in UI.items():
                 P[3 * a + r, 3 * a + c] = self._P[n, a, index]
         return x, P, float(self._t[index])
 
@@ -327,7 +271,7 @@ class FleetFilter:
         idx = np.asarray(indices, dtype=np.intp)
         self._check(idx)
         x = self._x[:, :, idx].transpose(2, 1, 0).reshape(idx.size, 9)
-        var = self._P[_DIAG][:, :, idx].transpose(2, 1, 0).reshape(idx.size, 9)
+        var = self._P[DIAG][:, :, idx].transpose(2, 1, 0).reshape(idx.size, 9)
         return x, var, self._t[idx]
 
     def counts(self, index: int) -> dict[str, int]:
@@ -392,10 +336,13 @@ class FleetFilter:
         vT = np.ascontiguousarray(valid.T)
         # Chunks keep the ~100 temporaries of one chunk in L2; vessels are independent, so
         # the numbers do not depend on the chunking.
+        store = FleetArrays(self._x, self._P, self._t, self._init, self._masked, self._samples)
         for lo in range(0, B, _CHUNK):
             hi = min(lo + _CHUNK, B)
             c = slice(lo, hi)
-            self._step_chunk(
+            self._numpy.chunk(
+                store,
+                self.gate_threshold,
                 slice(int(idx[lo]), int(idx[hi - 1]) + 1) if contiguous else idx[c],
                 idx[c],
                 t_s[c],
@@ -679,170 +626,3 @@ class FleetFilter:
         if not bad.size:  # step_sequence: a time of +inf for any vessel
             raise EstimatorConfigError(f"t_s={t_s[t_s == np.inf][:3]} must be finite")
         raise EstimatorConfigError(f"dt={bad[:3]} must be finite and >= 0")
-
-    # ------------------------------------------------------------ numpy backend
-    def _step_chunk(
-        self,
-        slots: slice | np.ndarray,
-        idx: np.ndarray,
-        t_s: np.ndarray,
-        zT: np.ndarray,
-        vT: np.ndarray,
-        lost: np.ndarray,
-        accepted: np.ndarray,
-        late: np.ndarray,
-        mask: np.ndarray,
-        reason: np.ndarray,
-    ) -> None:
-        """One chunk of :meth:`step`; ``slots`` is a slice (contiguous) or ``idx``."""
-        ini = self._init[slots]
-        if isinstance(slots, slice):
-            ini = ini.copy()  # a view would see _initialise's writes
-        all_ini = bool(ini.all())
-        if not all_ini:
-            self._initialise(idx, ~ini, zT, vT, lost, t_s, accepted)
-        np.logical_and(ini, ~(t_s > self._t[slots]), out=late)
-        if late.any():
-            self._samples[idx[late], 1] += 1
-            work = ini & ~late
-        elif all_ini:
-            work = None
-        else:
-            work = ini
-        if work is None:
-            self._predict_update(slots, t_s, zT, vT, lost, mask, reason)
-            accepted[:] = True
-        else:
-            sel = np.flatnonzero(work)
-            if sel.size:
-                m = np.zeros((8, sel.size), dtype=bool)
-                r = np.zeros((8, sel.size), dtype=np.int8)
-                self._predict_update(idx[sel], t_s[sel], zT[:, sel], vT[:, sel], lost[sel], m, r)
-                mask[:, sel] = m
-                reason[:, sel] = r
-                accepted[sel] = True
-
-    def _initialise(
-        self,
-        idx: np.ndarray,
-        which: np.ndarray,
-        zT: np.ndarray,
-        vT: np.ndarray,
-        lost: np.ndarray,
-        t_s: np.ndarray,
-        accepted: np.ndarray,
-    ) -> None:
-        sel = np.flatnonzero(which)
-        ok, x0, pd0 = initial_state(zT[:, sel], vT[:, sel], lost[sel], self.config, isotropic=True)
-        good = sel[ok]
-        slots = idx[good]
-        self._samples[idx[sel[~ok]], 2] += 1
-        if not slots.size:
-            return
-        x0 = x0[:, ok]
-        pd0 = pd0[:, ok]
-        self._x[:, :, slots] = x0.reshape(3, 3, -1).transpose(1, 0, 2)
-        P = np.zeros((6, 3, slots.size))
-        P[_DIAG] = pd0.reshape(3, 3, -1).transpose(1, 0, 2)
-        self._P[:, :, slots] = P
-        self._t[slots] = t_s[good]
-        self._init[slots] = True
-        self._samples[slots, 0] += 1
-        accepted[good] = True
-
-    def _predict_update(
-        self,
-        slots: slice | np.ndarray,
-        t_s: np.ndarray,
-        zT: np.ndarray,
-        vT: np.ndarray,
-        lost: np.ndarray,
-        mask_out: np.ndarray,
-        reason_out: np.ndarray,
-    ) -> None:
-        """Predict and fuse; ``slots`` is a slice (arrays are views) or an index array."""
-        view = isinstance(slots, slice)
-        X = self._x[:, :, slots]  # (3 comp, 3 axis, B)
-        Pu = self._P[:, :, slots]  # (6, 3, B)
-        B = X.shape[2]
-        dt = t_s - self._t[slots]
-        Fe, Qe = self.model.entries(dt)
-        coef = self._coef_of(Fe)
-        cols = self._cols
-
-        # predict: x = F x ; P = F P Fᵀ + Q, skipping structural zeros and ones, into
-        # fresh contiguous arrays (numpy is about twice as slow on strided views)
-        tmp = np.empty((3, B))
-        X3 = np.empty((3, 3, B))  # (comp, axis, B)
-        for i in range(3):
-            _lin_into([(coef[i][j], X[j]) for j in cols[i]], X3[i], tmp)
-        FP = {}
-        for i in range(3):
-            for k in self._fp_cols[i]:  # only the columns the unique entries of F P Fᵀ read
-                FP[i, k] = _lin([(coef[i][j], Pu[_UI[j, k]]) for j in cols[i]])
-        P6 = np.empty((6, 3, B))  # (unique entry, axis, B)
-        for n, (i, j) in enumerate(_UNIQUE):
-            _lin_into([(coef[j][k], FP[i, k]) for k in cols[j]], P6[n], tmp)
-            P6[n] += Qe[i, j]
-
-        # mask, gate and rotate against the prior (measurement order)
-        hx = X3.transpose(1, 0, 2).reshape(9, B)[:8]
-        pd = np.stack([P6[0], P6[3], P6[5]], axis=1).reshape(9, B)[:8]
-        prep = prepare(zT, vT, lost, hx, pd, self.config, self.gate_threshold, isotropic=True)
-        maskf = prep.mask.astype(float)
-
-        # sequential scalar updates within each block (diagonal R); rows j::3 of the
-        # measurement hold component j of the x, y, yaw axes (α is not measured, so the
-        # third pass covers the x and y axes only). Pj[a] = P[a, j] of every axis; pass 0
-        # updates P in place in an order that overwrites an entry only after its last
-        # read, the later passes read copies.
-        xs = [X3[a] for a in range(3)]
-        Pn = {ij: P6[n] for n, ij in enumerate(_UNIQUE)}
-        t = tmp
-        for j in range(3):
-            na = 3 if j < 2 else 2
-            Zj, Mj, Rj = prep.z[j::3], maskf[j::3], prep.r[j::3]
-            if j == 0:
-                Pj = [Pn[0, a] for a in range(3)]
-            else:
-                Pj = [Pn[(a, j) if a <= j else (j, a)][:na].copy() for a in range(3)]
-                t = tmp[:na]
-            s = Pj[j] + Rj
-            w = Mj / s
-            y = Zj - xs[j][:na]
-            if j == 0:
-                y[2] = wrap_angle(y[2])
-            y *= w  # w y
-            for a in range(3):
-                np.multiply(Pj[a], y, out=t)
-                xs[a][:na] += t
-            c = s * w
-            np.subtract(2.0, c, out=c)
-            c *= w
-            cP = [c * Pj[a] for a in range(3)]
-            for a, b in _ORDER[j]:
-                np.multiply(cP[a], Pj[b], out=t)
-                Pn[a, b][:na] -= t
-        X3[0, 2] = wrap_angle(X3[0, 2])
-
-        if view:
-            X[...] = X3
-            Pu[...] = P6
-        else:
-            self._x[:, :, slots] = X3
-            self._P[:, :, slots] = P6
-        self._samples[slots, 0] += 1
-        self._t[slots] = t_s
-        mask_out[...] = prep.mask
-        if not prep.mask.all():
-            reason_out[...] = prep.reason
-            # masked components are few: count them sparsely per (vessel, reason)
-            flat = np.flatnonzero(prep.reason != 0)  # bool input: several times faster
-            code = prep.reason.reshape(-1)[flat].astype(np.intp)
-            nr = len(REASONS)
-            hist = np.bincount((flat % B) * nr + (code - 1), minlength=nr * B).reshape(B, nr)
-            self._masked[slots] += hist
-
-    def _coef_of(self, Fe: Entries) -> list[list[np.ndarray | None]]:
-        pat = self._pattern
-        return [[None if pat[i][j] == 1 else Fe.get((i, j)) for j in range(3)] for i in range(3)]
