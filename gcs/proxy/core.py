@@ -38,70 +38,49 @@ the GCS plans the Euler-spiral path and uplinks it in windows; MISSION_CURRENT a
 MISSION_ITEM_REACHED follow the boat's progress along it. A vessel the GCS holds lost sends
 nothing on the endpoint (no HEARTBEAT, no frozen position with a fresh time), so ground stations
 judge its link lost as they do a vehicle's; its telemetry resumes when it is heard again.
+
+The core's events and state (:class:`Heard`, :class:`Datagram`, :class:`Client`,
+:class:`ClientMission`, :class:`ProxyStats`, the :class:`ProxyFleet` protocol) are in
+:mod:`gcs.proxy.state`, as h11 keeps its events apart from its connection; the bookkeeping of
+uploaded missions against the planned path (what is planned, counted, reached, ended with HOLD)
+is the :class:`~gcs.proxy.missions.ProxyMissions` collaborator. This module keeps the
+behaviour: clients, receiving and dispatching frames, commands in flight, parameters, the
+mission protocol's messages, and the tick.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Hashable
-from dataclasses import dataclass, field, replace
-from typing import Protocol
-
-import numpy as np
 
 import dialect as mav
 from dialect.modes import RoverMode
 from dialect.params import Param
 from dialect.services import ftp_nak
-from dialect.stream import REJECTED_KINDS, BadFrame, Encoder, Frame, FrameParser
+from dialect.stream import REJECTED_KINDS, BadFrame, Frame, FrameParser
 from dialect.units import e7_to_deg
 from simulator.vehicle.missions import (
     MISSION_MESSAGES,
     MissionCleared,
     MissionItem,
-    MissionServer,
     MissionStored,
 )
 from simulator.vehicle.missions import Reply as MissionReply
 
 from ..errors import CommandError
 from . import params as prm
-from .commands import Answer, Operate, goto, op_name, satisfied, set_mode, translate
-from .habits import change_speed, ends_in_hold
+from .commands import Answer, goto, op_name, satisfied, set_mode, translate
+from .habits import change_speed
+from .missions import ProxyMissions
 from .signing import ProxySigning, read_only
-from .streams import ClientStreams
+from .state import Client, ClientMission, Datagram, Heard, Pending, ProxyFleet, ProxyStats
 from .telemetry import VesselView, build
 
 ACK_TIMEOUT_S = 60.0  # an operated command without the boat's answer this long: FAILED (GCS s)
 PROGRESS_EVERY_S = (
     0.5  # wall s between IN_PROGRESS repeats (under QGroundControl's 1.2 s ack timeout)
 )
-_NAV = mav.MAV_CMD_NAV_WAYPOINT
 _POSITION_IGNORED = 0b111  # SET_POSITION_TARGET_* type_mask: x, y, z not given
-#: Frames of a waypoint the planner takes (MISSION_ITEM_INT carries 1e-7 degrees in any of them).
-_GLOBAL = frozenset(
-    {
-        mav.MAV_FRAME_GLOBAL,
-        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-        mav.MAV_FRAME_GLOBAL_INT,
-        mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-        mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-    }
-)
-
-
-class ProxyFleet(Protocol):
-    """What the proxy needs of the GCS (:class:`gcs.proxy.fleet.CoreFleet`, or a test's fake)."""
-
-    def views(self, now_s: float) -> list[VesselView]: ...
-    def command(self, request: dict, now_s: float) -> dict: ...
-    def radio_mark(self, vid: int) -> int: ...
-    def radio_result(self, vid: int, mark: int, command: int) -> int | None: ...
-    def path(self, vid: int) -> tuple[int, int, int, bool] | None: ...
-    def marks(self, vid: int, waypoints_xy_m: np.ndarray) -> list[int]: ...
-    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]: ...
-    def params(self, vid: int) -> tuple[Param, ...]: ...
 
 
 #: Answered ACCEPTED at once, never IN_PROGRESS (SET_MODE by its message id): see the module
@@ -109,136 +88,6 @@ class ProxyFleet(Protocol):
 PROVISIONAL = frozenset(
     {mav.MAV_CMD_DO_SET_MODE, mav.MAVLINK_MSG_ID_SET_MODE, mav.MAV_CMD_MISSION_START}
 )
-
-
-@dataclass(frozen=True)
-class Heard:
-    """One datagram (or stream chunk) parsed and its signatures checked, not yet acted on.
-
-    The shell admits a stranger by what it holds (:meth:`ProxyCore.hear`); the core then acts
-    on these same events (:meth:`ProxyCore.act`), so no frame is verified twice.
-    """
-
-    key: Hashable
-    frames: tuple[Frame, ...]  # whole frames that passed the verifier (signed or not)
-    rejected: int = 0  # whole frames the verifier refused (foreign key, replayed, from the future)
-
-    @property
-    def authenticated(self) -> bool | None:
-        """True: a frame passed the signature check; False: valid frames, none signed; None: no
-        frame."""
-        if not self.frames:
-            return None
-        return any(f.authenticated for f in self.frames)
-
-
-@dataclass(frozen=True)
-class Datagram:
-    """Bytes for one client."""
-
-    client: Hashable
-    data: bytes
-
-
-@dataclass
-class Client:
-    key: Hashable
-    parser: FrameParser
-    heard_s: float
-    streams: ClientStreams = field(default_factory=ClientStreams)
-    encoders: dict[int, Encoder] = field(default_factory=dict)
-    signing: ProxySigning | None = None
-    authenticated: bool = False  # a signed frame of it passed the check
-
-    def encode(self, sysid: int, message) -> bytes:
-        enc = self.encoders.get(sysid)
-        if enc is None:
-            s = self.signing
-            enc = self.encoders[sysid] = Encoder(
-                sysid,
-                mav.MAV_COMP_ID_AUTOPILOT1,
-                signing_key=s.key if s else None,
-                clock=s.clock if s else None,
-            )
-        return enc.encode(message)
-
-    @property
-    def reads(self) -> bool:
-        """Whether it is sent telemetry and answered at all."""
-        s = self.signing
-        return s is None or self.authenticated or s.read_only_unsigned
-
-
-@dataclass
-class Pending:
-    """An operated command waiting for the boat's answer."""
-
-    client: Hashable
-    vid: int
-    sysid: int
-    answers: int  # the command id (or SET_MODE's message id) the final COMMAND_ACK names
-    src: tuple[int, int]  # the client's system and component
-    op: Operate
-    oceano: bool
-    mark: int
-    deadline_s: float
-    asked: bool = (
-        True  # the client asked by a command and waits on a COMMAND_ACK (not a guided item)
-    )
-    provisional: bool = False  # answered ACCEPTED before the boat's answer (:data:`PROVISIONAL`)
-    progress_s: float | None = None  # wall s of the next IN_PROGRESS (None: set at the next tick)
-
-
-@dataclass
-class ClientMission:
-    """One vessel's mission as a client uploaded it, and where its waypoints are on the path."""
-
-    missions: MissionServer = field(default_factory=MissionServer)
-    nav_seqs: list[int] = field(default_factory=list)  # item seqs the planner was given
-    marks: list[int] = field(default_factory=list)  # their sub-waypoint indices on the path
-    path_id: int | None = None
-    reached: int = 0  # nav items reported reached
-    held_path_id: int | None = None  # the mission path whose end the GCS answered with HOLD
-    speed_mps: float | None = (
-        None  # a DO_CHANGE_SPEED's cruise speed for its mission (None: the limit)
-    )
-    client: Hashable = (
-        None  # who spoke the mission protocol last (an upload's re-requests go there)
-    )
-
-
-@dataclass
-class ProxyStats:
-    clients_admitted: int = 0
-    clients_dropped: int = 0
-    not_a_client: int = 0  # bytes from a sender the shell had not admitted
-    frames_in: int = 0
-    bad_frames: int = 0
-    unknown_target: int = 0
-    commands: int = 0
-    commands_refused: int = 0  # a verb refused (CommandError): DENIED
-    commands_unsupported: int = 0
-    commands_retried: int = 0  # a client's retry of a command in flight (answered again)
-    commands_failed: int = 0  # no answer from the boat in time, or the retries spent
-    commands_satisfied: int = 0  # the vessel showed what was asked already: ACCEPTED, nothing sent
-    commands_provisional: int = (
-        0  # mode changes and starts answered ACCEPTED before the boat's answer
-    )
-    commands_unconfirmed: int = (
-        0  # of those, the boat refused or never confirmed (a STATUSTEXT said so)
-    )
-    progress_sent: int = 0  # IN_PROGRESS answers, first, repeated and to retries
-    missions_uploaded: int = 0
-    missions_refused: int = 0
-    missions_held: int = 0  # an uploaded mission ended in AUTO: the GCS switched the boat to HOLD
-    speeds_refused: int = (
-        0  # DO_CHANGE_SPEED over the vessel's limit, or refused by the planner: DENIED
-    )
-    params_refused: int = 0  # a PARAM_SET refused (read-only, or a value the verb refused)
-    params_unknown: int = 0  # a PARAM_SET or PARAM_REQUEST_READ of a parameter not in the table
-    ftp_naks: int = 0
-    unsigned_refused: int = 0  # with signing: an unsigned frame that asked for a change, dropped
-    bad_signatures: int = 0  # signed with another key, replayed, or from the future
 
 
 def _text(
@@ -260,9 +109,10 @@ class ProxyCore:
         self.signing = signing
         self.ack_timeout_s = ack_timeout_s
         self.clients: dict[Hashable, Client] = {}
-        self.sessions: dict[int, ClientMission] = {}
-        self.pending: list[Pending] = []
         self.stats = ProxyStats()
+        self.missions = ProxyMissions(fleet, self.stats)
+        self.sessions = self.missions.sessions  # by vessel id: the uploaded missions
+        self.pending: list[Pending] = []
         self._views: dict[int, VesselView] = {}  # by endpoint system id, as of the last call
         self._boot_s: float | None = None
         #: The endpoint's timestamps, shared by every client (see :class:`ProxySigning`).
@@ -648,14 +498,14 @@ class ProxyCore:
         """DO_CHANGE_SPEED within the vessel's limit (:func:`gcs.proxy.habits.change_speed`): the
         speed of the uploaded mission, re-planned from the boat over the waypoints not yet
         reached."""
-        s, path = self._session(v.vid), self.fleet.path(v.vid)
+        s, path = self.missions.session(v.vid), self.fleet.path(v.vid)
         result, why, speed_mps = change_speed(
             p, prm.value_of(self.fleet.params(v.vid), "CRUISE_SPEED")
         )
         if speed_mps is not None:
             before, s.speed_mps = s.speed_mps, speed_mps
             if s.path_id is not None and path is not None and path[0] == s.path_id and not path[3]:
-                why = self._assign(
+                why = self.missions.assign(
                     s,
                     v,
                     [it for it in s.missions.items if it.seq in s.nav_seqs[s.reached :]],
@@ -673,12 +523,6 @@ class ProxyCore:
         return self._to(client, v.sysid, ftp_nak(m.payload, *src))
 
     # ------------------------------------------------------------------ missions
-    def _session(self, vid: int) -> ClientMission:
-        s = self.sessions.get(vid)
-        if s is None:
-            s = self.sessions[vid] = ClientMission()
-        return s
-
     def _guided_item(
         self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float
     ) -> list[Datagram]:
@@ -702,14 +546,14 @@ class ProxyCore:
     def _mission(
         self, client: Client, v: VesselView, m, src: tuple[int, int], now_s: float
     ) -> list[Datagram]:
-        s = self._session(v.vid)
+        s = self.missions.session(v.vid)
         before = list(s.missions.items)
         s.client = client.key
         out: list[Datagram] = []
         events = s.missions.receive(m, *src, now_s)
         for ev in events:
             if isinstance(ev, MissionStored):
-                why = self._plan_upload(s, v, ev.items, now_s)
+                why = self.missions.plan_upload(s, v, ev.items, now_s)
                 if why is not None:
                     s.missions.items = before
                     self.stats.missions_refused += 1
@@ -729,86 +573,6 @@ class ProxyCore:
                 out.append(self._to(client, v.sysid, ev.message))
         return out
 
-    def _plan_upload(
-        self, s: ClientMission, v: VesselView, items: tuple[MissionItem, ...], now_s: float
-    ) -> str | None:
-        """Give the planner an uploaded mission's waypoints (item 0 is home); the reason if
-        refused."""
-        nav = [it for it in items if it.seq >= 1 and it.command == _NAV and it.frame in _GLOBAL]
-        if not nav:
-            s.nav_seqs, s.marks, s.path_id, s.reached = [], [], None, 0
-            return None
-        return self._assign(s, v, nav, now_s)
-
-    def _assign(
-        self, s: ClientMission, v: VesselView, nav: list[MissionItem], now_s: float
-    ) -> str | None:
-        """Plan mission items ``nav`` as the vessel's path (at the session's speed); the reason if
-        refused."""
-        wps = np.array([self.fleet.to_local(e7_to_deg(it.x), e7_to_deg(it.y)) for it in nav])
-        request = {"verb": "assign", "vessel": v.vid, "waypoints": wps.tolist()}
-        if s.speed_mps is not None:
-            request["speed_mps"] = s.speed_mps
-        try:
-            self.fleet.command(request, now_s)
-        except CommandError as exc:
-            return str(exc)
-        path = self.fleet.path(v.vid)
-        s.nav_seqs, s.marks = [it.seq for it in nav], self.fleet.marks(v.vid, wps)
-        s.path_id, s.reached = (path[0] if path else None), 0
-        return None
-
-    def _progress(self, v: VesselView) -> VesselView:
-        """The view with its mission's item counts, from the uploaded mission and the path's
-        progress."""
-        s = self.sessions.get(v.vid)
-        if s is None or not s.missions.items:
-            return v
-        path = self.fleet.path(v.vid)
-        if path is None or path[0] != s.path_id or not s.marks:
-            return replace(v, mission_total=len(s.missions.items), mission_seq=0)
-        _, index, _, finished = path
-        ahead = [k for k, mark in enumerate(s.marks) if mark > index]
-        k = ahead[0] if ahead and not finished else len(s.marks) - 1
-        return replace(
-            v,
-            mission_total=len(s.missions.items),
-            mission_seq=s.nav_seqs[k],
-            mission_started=index > 0 or v.mode == int(RoverMode.AUTO),
-            mission_complete=finished,
-        )
-
-    def _reached(self, v: VesselView) -> list[int]:
-        """Item seqs newly reached by ``v`` (MISSION_ITEM_REACHED)."""
-        s = self.sessions.get(v.vid)
-        path = self.fleet.path(v.vid)
-        if s is None or path is None or path[0] != s.path_id:
-            return []
-        _, index, _, finished = path
-        out = []
-        while s.reached < len(s.marks) and (
-            finished or (index > 0 and index >= s.marks[s.reached])
-        ):
-            out.append(s.nav_seqs[s.reached])
-            s.reached += 1
-        return out
-
-    def _mission_ends(self, modes: dict[int, int | None], now_s: float) -> None:
-        """HOLD where an uploaded mission ended in AUTO, as ArduPilot Rover does (MIS_DONE_BEHAVE
-        0)."""
-        for vid, s in self.sessions.items():
-            if vid in modes and ends_in_hold(
-                self.fleet.path(vid), s.path_id, modes[vid], s.held_path_id
-            ):
-                s.held_path_id = (
-                    s.path_id
-                )  # once per mission, refused or not: no HOLD sent every tick
-                try:
-                    self.fleet.command({"verb": "hold", "vessel": vid}, now_s)
-                    self.stats.missions_held += 1
-                except CommandError:
-                    self.stats.commands_refused += 1
-
     # ------------------------------------------------------------------ time
     def _boot_ms(self, now_s: float) -> int:
         if self._boot_s is None:
@@ -816,7 +580,7 @@ class ProxyCore:
         return int((now_s - self._boot_s) * 1000)
 
     def _refresh(self, now_s: float) -> None:
-        self._views = {v.sysid: self._progress(v) for v in self.fleet.views(now_s)}
+        self._views = {v.sysid: self.missions.progress(v) for v in self.fleet.views(now_s)}
 
     def tick(self, now_s: float, wall_s: float | None = None) -> list[Datagram]:
         """Telemetry due, mission retries, IN_PROGRESS repeats and final answers.
@@ -825,9 +589,10 @@ class ProxyCore:
         self._refresh(now_s)
         out = self._settle(now_s, now_s if wall_s is None else wall_s)
         boot_ms = self._boot_ms(now_s)
-        reached = {v.sysid: self._reached(v) for v in self._views.values()}
+        reached = {v.sysid: self.missions.reached(v) for v in self._views.values()}
         by_vid = {v.vid: v for v in self._views.values()}
-        self._mission_ends({vid: v.mode for vid, v in by_vid.items()}, now_s)  # gcs.proxy.habits
+        # HOLD at a mission's end (gcs.proxy.habits)
+        self.missions.mission_ends({vid: v.mode for vid, v in by_vid.items()}, now_s)
         for vid, s in self.sessions.items():
             c, v = self.clients.get(s.client), by_vid.get(vid)
             for ev in s.missions.tick(now_s):
