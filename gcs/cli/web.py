@@ -7,7 +7,11 @@ page and a WebSocket per browser on ``--listen`` (default ``127.0.0.1:8080``: th
 A browser logs in first: with the random token in the URL printed at start (or the one in
 ``--token-file``), or an account of ``--accounts``; requests naming another host than the listen
 address and ``--allow-host`` are refused (DNS rebinding). ``--mission`` draws the mission's
-water polygon, geofence and waypoints under the vessels (a file, or a bundled mission's name).
+water polygon (land filled around it, islands as land), geofence and waypoints under the vessels (a
+file, or a bundled mission's name). ``--chart FILE`` draws an operator's own chart under all of it:
+raster tiles (PNG, JPEG, WebP) of an MBTiles or PMTiles file, served by this server at
+``/chart/{z}/{x}/{y}`` and placed in the mission's local frame (so ``--chart`` needs ``--mission``);
+nothing is fetched from a network.
 ``--replay states.jsonl`` plays a GCS's recorded states instead, at ``--replay-speed`` (a
 ``.tlog``: the states the fusion makes from it again).
 """
@@ -35,6 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="FILE",
         help="mission file (TOML/GeoJSON) or bundled name (limfjord) for the base map",
+    )
+    parser.add_argument(
+        "--chart",
+        default=None,
+        metavar="FILE",
+        help="an MBTiles or PMTiles file of raster tiles (PNG/JPEG/WebP) drawn under the map, "
+        "offline (needs --mission: its origin places the tiles)",
     )
     parser.add_argument(
         "--replay",
@@ -109,6 +120,21 @@ def _listen(text: str) -> tuple[str, int]:
     return host.strip("[]"), int(port)
 
 
+def _listen_error(exc: OSError, listen: str) -> str | None:
+    """The line for a listen address the system refuses (in use, not this machine's, privileged),
+    naming ``--listen``; None for any other error."""
+    import errno
+
+    why = {
+        errno.EADDRINUSE: "the address is in use (another oceano web, or another server, there)",
+        errno.EADDRNOTAVAIL: "the address is not one of this machine's",
+        errno.EACCES: "a port below 1024 needs privileges",
+    }.get(exc.errno or 0)
+    if why is None:
+        return None
+    return f"--listen {listen}: {why}; choose another --listen HOST:PORT (port 0: a free one)"
+
+
 def run(args: argparse.Namespace) -> int:
     import asyncio
     import signal
@@ -129,6 +155,11 @@ def run(args: argparse.Namespace) -> int:
             from gcs.operator.web.basemap import load_basemap
 
             basemap = load_basemap(args.mission)
+        if args.chart and basemap is None:
+            raise ValueError(
+                f"--chart {args.chart}: needs --mission, whose origin places the chart's tiles on "
+                "the map (the frame the GCS's positions are in)"
+            )
         bus = None if args.replay else client_config(args, connect_timeout_s=max(0.0, args.wait))
         allowed_hosts(host, port, args.allow_host)  # a bad name is refused before anything opens
         token = read_token_file(Path(args.token_file)) if args.token_file else None
@@ -136,6 +167,15 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, BusError, GcsError) as exc:
         print(f"oceano web: {exc}", file=sys.stderr)
         return 2
+    chart = None
+    if args.chart:
+        from gcs.operator.web.chart import ChartFileError, open_chart
+
+        try:
+            chart = open_chart(args.chart)
+        except ChartFileError as exc:
+            print(f"oceano web: --chart {args.chart}: {exc}", file=sys.stderr)
+            return 2
     if host not in ("127.0.0.1", "::1", "localhost"):
         print(
             f"oceano web: listening on {host}: logins and the token cross the network in plain "
@@ -151,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
         replay_speed=args.replay_speed,
         replay_loop=args.replay_loop,
         basemap=basemap,
+        chart=chart,
         max_rate_hz=args.max_rate,
         query_timeout_s=max(0.1, args.wait),
         command_timeout_s=args.command_timeout,
@@ -172,8 +213,16 @@ def run(args: argparse.Namespace) -> int:
     try:
         stats = asyncio.run(main())
     except (BusError, GcsError, OSError) as exc:
-        print(f"oceano web: {exc}", file=sys.stderr)
+        listen = (
+            _listen_error(exc, args.listen)  # the socket's own error, not one of ours
+            if isinstance(exc, OSError) and not isinstance(exc, GcsError)
+            else None
+        )
+        print(f"oceano web: {listen or exc}", file=sys.stderr)
         return 1
+    finally:
+        if chart is not None:
+            chart.close()
     print(
         f"oceano web: stopped; {stats.get('connections', 0)} browser connection(s), "
         f"{stats.get('frames', 0)} frames sent",

@@ -5,7 +5,10 @@ console (the same validation: schema, key space, stale replies; the same re-quer
 queryables come back, via :class:`gcs.operator.console.ConsoleFeed`) and turns each change into a
 message a browser understands, a JSON object with a type ``t``:
 
-- ``state``, ``path``, ``link`` (``v``: vessel id, ``d``: the bus payload as the GCS put it),
+- ``state``, ``path``, ``link`` (``v``: vessel id, ``d``: the bus payload as the GCS put it; a
+  state also ``ell``: its 2σ position ellipse ``[major_m, minor_m, angle_rad]``, the angle of the
+  major axis from east, counter-clockwise, local ENU,
+  :func:`gcs.operator.web.geometry.position_ellipse`; absent when the payload has no usable σ),
 - ``alive`` (``v``, ``alive``: the vessel's liveliness token),
 - ``alert`` (``level`` ``warn``/``info``, ``text``, ``utc``): a vessel lost or back, out of the
   geofence or back inside, a refused command (:meth:`WebFeed.alert`), the GCS's command
@@ -53,11 +56,21 @@ from gcs.operator.console import ConsoleFeed, FleetView, parse_fleet_survey_key
 from gcs.operator.depth import DepthGrids, DepthPayloadError, check_tile, parse_grid_key
 from gcs.vessel_id import STRIDE
 
+from .geometry import position_ellipse
+
 Message = tuple[Hashable | None, dict]
 #: Alerts a browser that connects late still sees.
 RECENT_ALERTS = 50
 #: Positions kept per vessel (the track a browser that connects late is sent; the page's length).
 TRACK_POINTS = 400
+
+
+def vessel_message(kind: str, vid: int, payload: dict) -> dict:
+    """A vessel's ``state``, ``path`` or ``link`` message (a state with its ellipse ``ell``)."""
+    msg = {"t": kind, "v": vid, "d": payload}
+    if kind == "state" and (ell := position_ellipse(payload)) is not None:
+        msg["ell"] = ell.to_json()
+    return msg
 
 
 def utc_text(wall_s: float) -> str:
@@ -141,7 +154,7 @@ class WebFeed:
             _, vid, kind = parse_vessel_key(event.key)  # applied: so a vessel key of this fleet
             view = self.view.vessels[vid]
             payload = getattr(view, kind)
-            out.append(((kind, vid), {"t": kind, "v": vid, "d": payload}))
+            out.append(((kind, vid), vessel_message(kind, vid, payload)))
             if kind == "state":
                 self._track(vid, payload)
                 out += self._check_fence(vid, payload, now_s)
@@ -241,7 +254,7 @@ class WebFeed:
             for kind in ("path", "link", "state"):
                 payload = getattr(view, kind)
                 if payload is not None:
-                    out.append({"t": kind, "v": vid, "d": payload})
+                    out.append(vessel_message(kind, vid, payload))
         for sid in sorted(self.view.surveys):
             for kind, payload in self.view.surveys[sid].items():
                 out.append({"t": "survey", "id": sid, "k": kind, "d": payload})

@@ -16,6 +16,7 @@ from urllib.parse import quote
 from gcs.bus import BusConfig
 
 from .basemap import BaseMap
+from .chart import Chart
 from .feed import WebFeed
 from .guard import Door, browser_host
 from .server import WebServer
@@ -33,6 +34,7 @@ class WebOptions:
     replay_speed: float = 1.0
     replay_loop: bool = False
     basemap: BaseMap | None = None
+    chart: Chart | None = None  # --chart: raster tiles under the map (placed by basemap's origin)
     max_rate_hz: float = 20.0
     stale_after_s: float = 5.0
     query_timeout_s: float = 5.0  # the late-joiner queries' wait for replies
@@ -65,6 +67,7 @@ async def serve(opts: WebOptions, ready: Callable[[str], None], stop: asyncio.Ev
         "max_rate_hz": opts.max_rate_hz,
         "door": door,
         "allow_hosts": opts.allow_hosts,
+        "chart": opts.chart,
     }
     if opts.replay is not None:
         reader = read_tlog_states if opts.replay.suffix == ".tlog" else read_states

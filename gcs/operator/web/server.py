@@ -2,14 +2,16 @@
 
 :class:`WebServer` is an aiohttp application. ``GET /`` is the page (its script and style ship
 in this package, ``static/``: nothing comes from a network), ``GET /ws`` a browser's
-WebSocket and ``GET /stats`` the server's counters. A browser first gets a ``hello`` (fleet,
-base map, verbs) and the snapshot of the fleet (:meth:`gcs.operator.web.feed.WebFeed.snapshot`),
-then frames, each a JSON array of messages, at most ``max_rate_hz`` a second. Every message for a
-browser goes through its own :class:`gcs.operator.web.outbox.Outbox` and its own sender task: a slow
-browser's socket only holds up its sender (its kernel buffer is kept small,
-:data:`SEND_BUFFER_BYTES`, so that happens at once), its outbox keeps the latest value per key,
-and the fleet's updates (:meth:`WebServer.publish`) never wait on a socket. A browser that
-answers no ping for 30 s (aiohttp's heartbeat) is closed; it reconnects and gets a snapshot.
+WebSocket and ``GET /stats`` the server's counters; with a chart (``oceano web --chart``),
+``GET /chart/...`` its tiles and views (:class:`gcs.operator.web.chart.ChartRoutes`). A browser
+first gets a ``hello`` (fleet, base map, chart, verbs) and the snapshot of the fleet
+(:meth:`gcs.operator.web.feed.WebFeed.snapshot`), then frames, each a JSON array of messages, at
+most ``max_rate_hz`` a second. Every message for a browser goes through its own
+:class:`gcs.operator.web.outbox.Outbox` and its own sender task: a slow browser's socket only
+holds up its sender (its kernel buffer is kept small, :data:`SEND_BUFFER_BYTES`, so that happens at
+once), its outbox keeps the latest value per key, and the fleet's updates
+(:meth:`WebServer.publish`) never wait on a socket. A browser that answers no ping for 30 s
+(aiohttp's heartbeat) is closed; it reconnects and gets a snapshot.
 
 What a browser sends is input: one JSON object per frame, at most :data:`MAX_INPUT_BYTES`;
 ``{"t": "command", "id": n, "verb": ..., "vessel": ...}`` for a verb of :data:`WEB_VERBS`,
@@ -40,8 +42,10 @@ import orjson
 from aiohttp import WSMsgType, web
 
 from gcs.bus.payloads import error_envelope
+from planner import GeoOrigin
 
 from .basemap import BaseMap
+from .chart import Chart, ChartRoutes
 from .feed import Message, WebFeed, utc_text
 from .gate import MAX_BODY_BYTES, Gate
 from .guard import Door, Session, allowed_hosts
@@ -67,7 +71,7 @@ HEARTBEAT_S = 20.0
 #: state; kept small, the socket pushes back within a frame or two and the outbox coalesces,
 #: so a slow browser sees the latest values, only fewer of them.
 SEND_BUFFER_BYTES = 64 * 1024
-_STATIC = ("index.html", "app.js", "app.css")
+_STATIC = ("index.html", "app.js", "chart.js", "app.css")
 _TYPES = {"html": "text/html", "js": "text/javascript", "css": "text/css"}
 
 Commander = Callable[[dict], Awaitable[dict]]
@@ -147,6 +151,8 @@ class WebServer:
         Who may come in (None: a random token only, no anonymous browsers).
     allow_hosts : iterable of str
         ``NAME[:PORT]`` a request's Host may carry besides the listen address (``--allow-host``).
+    chart : Chart or None
+        Raster tiles drawn under everything (needs ``basemap``: its origin places them).
     """
 
     def __init__(
@@ -158,9 +164,12 @@ class WebServer:
         mode: str = "live",
         door: Door | None = None,
         allow_hosts: Iterable[str] = (),
+        chart: Chart | None = None,
     ) -> None:
         if not max_rate_hz > 0:
             raise ValueError(f"max_rate_hz={max_rate_hz!r}: must be > 0")
+        if chart is not None and basemap is None:
+            raise ValueError("a chart needs a base map: its origin places the tiles")
         self.feed = feed
         self.commander = commander
         self.basemap = basemap
@@ -188,8 +197,17 @@ class WebServer:
                 web.get("/favicon.ico", self._no_icon),
             ]
         )
+        self.chart = None
+        if chart is not None and basemap is not None:
+            origin = GeoOrigin(basemap.origin_lat_deg, basemap.origin_lon_deg)
+            self.chart = ChartRoutes(chart, origin, self._may_watch, self.counts)
+            self.chart.install(self.app)
         self._runner: web.AppRunner | None = None
         self._static_cache: dict[str, bytes] = {}
+
+    def _may_watch(self, request: web.Request) -> bool:
+        """Whether the request's browser may see the fleet (a login, or anonymous watching)."""
+        return self.gate.principal(request) is not None or self.door.anonymous_read
 
     def _spawn(self, awaitable: Awaitable[Any]) -> None:
         """Run ``awaitable`` as a task of its own, referenced by the server until it is done."""
@@ -354,6 +372,7 @@ class WebServer:
             "mode": self.mode,
             "server_utc": utc_text(time.time()),
             "map": None if self.basemap is None else self.basemap.to_json(),
+            "chart": None if self.chart is None else self.chart.info(),
             "verbs": list(WEB_VERBS) if can_command else [],
             "user": None if session is None else session.user,
             "role": "operator" if can_command else "reader",

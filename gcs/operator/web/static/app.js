@@ -1,14 +1,15 @@
 // Oceano web console: the fleet on a plain SVG map, a table, alerts and commands, over one WebSocket.
 // Every position is the fleet's local ENU frame (metres, x east, y north) as the GCS publishes it;
 // headings are shown as compass degrees (0 = north, clockwise) from the payloads' ENU yaw (radians).
-// Three layers share the map's box: svg#base (the water), canvas#depth (the surveys' live depth grid:
+// Four layers share the map's box: canvas#chart (the operator's chart, --chart: chart.js), svg#base
+// (land and water of the mission's water polygon), canvas#depth (the surveys' live depth grid:
 // thousands of cells, so pixels, not DOM nodes) and svg#map (everything else, and the mouse).
 "use strict";
 
 const TRACK_POINTS = 400;
 const STALE_S = 5;
 const S = {
-  fleet: "?", mode: "live", map: null, verbs: [], canCommand: false, connected: false, user: null,
+  fleet: "?", mode: "live", map: null, chart: null, verbs: [], canCommand: false, connected: false, user: null,
   vessels: new Map(), surveys: new Map(), owners: {}, nextId: 1, replies: new Map(), alerts: [], sound: false,
   view: { cx: 0, cy: 0, k: 1 }, fitted: false, drawing: null, frames: 0, dirty: true, ws: null,
   // The surveys' live depth grids: survey id -> { cellM, origin, order, tiles: Map("ti_tj" -> tile) }.
@@ -33,7 +34,8 @@ function vessel(id) {
 function handle(m) {
   switch (m.t) {
     case "hello":
-      S.fleet = m.fleet; S.mode = m.mode; S.map = m.map; S.verbs = m.verbs || [];
+      S.fleet = m.fleet; S.mode = m.mode; S.map = m.map; S.chart = m.chart || null; S.verbs = m.verbs || [];
+      chartNote();
       $("fleet").textContent = "fleet " + m.fleet + (m.map ? " · " + m.map.name : "");
       $("mode").textContent = m.mode;
       S.user = m.user;
@@ -43,7 +45,7 @@ function handle(m) {
       S.canCommand = !!m.command;
       break;
     case "state": {
-      const v = vessel(m.v); const d = m.d; v.state = d; v.recvMs = Date.now();
+      const v = vessel(m.v); const d = m.d; v.state = d; v.ell = Array.isArray(m.ell) ? m.ell : null; v.recvMs = Date.now();
       const x = num(d.x_m), y = num(d.y_m), last = v.track[v.track.length - 1];
       if (x !== null && y !== null && (!last || last[0] !== x || last[1] !== y)) {
         v.track.push([x, y]); if (v.track.length > TRACK_POINTS) v.track.shift();
@@ -151,10 +153,37 @@ function fit() {
   }
   if (!p.length) return false;
   const xs = p.map((q) => q[0]), ys = p.map((q) => q[1]);
+  // The nearest shore comes into the view when it is near: the operator sees where the land is.
+  const span = Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys), 100);
+  const shore = nearestShore((Math.max(...xs) + Math.min(...xs)) / 2, (Math.max(...ys) + Math.min(...ys)) / 2);
+  if (shore && shore[2] <= 1.5 * span) { xs.push(shore[0]); ys.push(shore[1]); }
   const [w, h] = size(), dx = Math.max(...xs) - Math.min(...xs), dy = Math.max(...ys) - Math.min(...ys);
   S.view = { cx: (Math.max(...xs) + Math.min(...xs)) / 2, cy: (Math.max(...ys) + Math.min(...ys)) / 2,
              k: Math.min(w / Math.max(dx * 1.25, 40), h / Math.max(dy * 1.25, 40)) };
   return true;
+}
+
+// The point of the water polygon's rings nearest (x, y) (local ENU m): [x, y, distance m], or null.
+function nearestShore(x, y) {
+  let best = null;
+  for (const poly of (S.map ? S.map.water : [])) for (const ring of poly) {
+    for (let i = 0; i + 1 < ring.length; i++) {
+      const [ax, ay] = ring[i], [bx, by] = ring[i + 1], ex = bx - ax, ey = by - ay, l2 = ex * ex + ey * ey;
+      const t = l2 > 0 ? Math.max(0, Math.min(1, ((x - ax) * ex + (y - ay) * ey) / l2)) : 0;
+      const px = ax + t * ex, py = ay + t * ey, d = Math.hypot(px - x, py - y);
+      if (!best || d < best[2]) best = [px, py, d];
+    }
+  }
+  return best;
+}
+
+// The 2σ ellipse of a state as the server computed it (v.ell: major, minor m; angle rad from east,
+// counter-clockwise), in screen pixels and degrees clockwise (the screen's y runs down).
+function ellipseSvg(v, sx, sy) {
+  const e = v.ell; if (!e || num(e[0]) === null || num(e[1]) === null || num(e[2]) === null) return "";
+  const rx = Math.max(1, e[0] * S.view.k), ry = Math.max(1, e[1] * S.view.k), deg = (-e[2] * 180) / Math.PI;
+  return `<ellipse class="ellipse" data-angle="${(e[2] * 180 / Math.PI).toFixed(2)}" cx="${sx.toFixed(1)}" cy="${sy.toFixed(1)}"` +
+    ` rx="${rx.toFixed(1)}" ry="${ry.toFixed(1)}" transform="rotate(${deg.toFixed(2)} ${sx.toFixed(1)} ${sy.toFixed(1)})"/>`;
 }
 
 function scaleBar(w, h) {
@@ -173,9 +202,14 @@ function drawMap() {
   const viewKey = `${w}x${h}|${S.view.cx}|${S.view.cy}|${S.view.k}`;
   const out = [], base = [];
   if (S.map) {
-    for (const poly of S.map.water) {
-      const d = poly.map((ring) => "M" + pts(ring).replace(/ /g, " L") + " Z").join(" ");
-      base.push(`<path class="water" fill-rule="evenodd" d="${d}"/>`); out.push(`<path class="fence" d="${d}"/>`);
+    // Land is all but the water: the view's box with the water's rings cut out (even-odd), so the
+    // islands (the rings inside) are land again. Over a chart both are washes, the chart shows.
+    const ds = S.map.water.map((poly) => poly.map((ring) => "M" + pts(ring).replace(/ /g, " L") + " Z").join(" "));
+    const over = S.chart ? " over-chart" : "";
+    base.push(`<path class="land${over}" fill-rule="evenodd" d="M-10,-10 L${w + 10},-10 L${w + 10},${h + 10} L-10,${h + 10} Z ${ds.join(" ")}"/>`);
+    for (const d of ds) {
+      base.push(`<path class="water${over}" fill-rule="evenodd" d="${d}"/>`, `<path class="shore" d="${d}"/>`);
+      out.push(`<path class="fence" d="${d}"/>`);
     }
     for (const [x, y] of S.map.waypoints) { const [sx, sy] = toScreen(x, y); out.push(`<circle class="wp" cx="${sx}" cy="${sy}" r="3"/>`); }
   }
@@ -203,11 +237,9 @@ function drawMap() {
   for (const v of S.vessels.values()) {
     const s = v.state; if (!s || num(s.x_m) === null || num(s.y_m) === null) continue;
     const [sx, sy] = toScreen(s.x_m, s.y_m), st = status(v);
-    const rx = Math.max(1, 2 * (num(s.sigma_x_m) ?? num(s.sigma_pos_m) ?? 0) * S.view.k);
-    const ry = Math.max(1, 2 * (num(s.sigma_y_m) ?? num(s.sigma_pos_m) ?? 0) * S.view.k);
     const hdg = num(s.heading_rad) === null ? 0 : compass(s.heading_rad);
     out.push(`<g class="vessel ${st}" data-vessel="${v.id}" data-x="${s.x_m}" data-y="${s.y_m}" data-t="${esc(s.t_s)}">` +
-      `<ellipse class="ellipse" cx="${sx.toFixed(1)}" cy="${sy.toFixed(1)}" rx="${rx.toFixed(1)}" ry="${ry.toFixed(1)}"/>` +
+      ellipseSvg(v, sx, sy) +
       `<polygon class="icon" points="0,-11 7,8 0,4 -7,8" transform="translate(${sx.toFixed(1)},${sy.toFixed(1)}) rotate(${hdg.toFixed(1)})"/>` +
       `<text class="label" x="${(sx + 10).toFixed(1)}" y="${(sy - 8).toFixed(1)}">${v.id}</text></g>`);
   }
@@ -217,7 +249,7 @@ function drawMap() {
   }
   out.push(scaleBar(w, h));
   svg.innerHTML = out.join("");
-  const baseKey = `${viewKey}|${S.map ? S.map.name : ""}`;  // the water changes only with the view
+  const baseKey = `${viewKey}|${S.map ? S.map.name : ""}|${!!S.chart}`;  // the water changes only with the view
   if (baseSvg.dataset.key !== baseKey) {
     baseSvg.setAttribute("viewBox", `0 0 ${w} ${h}`); baseSvg.innerHTML = base.join(""); baseSvg.dataset.key = baseKey;
   }
@@ -476,7 +508,7 @@ function newRow(id) {
   const btn = (verb, label) => `<button type="button" data-verb="${verb}" data-vessel="${id}" disabled>${label}</button>`;
   tr.dataset.vessel = id;
   tr.innerHTML = `<td>${id}</td>` + "<td></td>".repeat(9) +
-    `<td class="l">${btn("hold", "Hold")} ${btn("resume", "Resume")} ${btn("start", "Start")} ${btn("assign", "Route…")}</td>`;
+    `<td class="l cmds">${btn("hold", "Hold")} ${btn("resume", "Resume")} ${btn("start", "Start")} ${btn("assign", "Route…")}</td>`;
   return tr;
 }
 
@@ -486,7 +518,7 @@ function updateRow(tr, v) {
   cells(v).forEach(([cls, text], i) => {
     const td = tr.cells[i + 1];
     if (td.className !== cls) td.className = cls;
-    if (td.textContent !== text) td.textContent = text;
+    if (td.textContent !== text) { td.textContent = text; if (cls === "c-gcs l") td.title = text; }
   });
   const off = !S.canCommand || !S.connected || !S.verbs.length;
   const why = !off ? "" : S.verbs.length ? "this server's Zenoh account does not reach the GCS's command queryable (not an operator)"
@@ -564,7 +596,7 @@ let lastTick = 0;
 function frame(ts) {
   if (S.dirty || ts - lastTick > 1000) {
     S.dirty = false; lastTick = ts;
-    drawMap(); drawDepth(); drawTable(); $("clock").textContent = utcNow();
+    drawChart(); drawMap(); drawDepth(); drawTable(); $("clock").textContent = utcNow();
   }
   requestAnimationFrame(frame);
 }
