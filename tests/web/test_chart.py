@@ -159,7 +159,9 @@ def _bad_files(tmp_path):
     db.execute("CREATE TABLE t (a)")
     db.commit()
     db.close()
+    (tmp_path / "folder.pmtiles").mkdir()
     return {
+        "folder.pmtiles": "not a regular file",
         "vector.pmtiles": "vector tiles (MVT) are not drawn",
         "vector.mbtiles": "vector tiles (format pbf) are not drawn",
         "empty.mbtiles": "an MBTiles file without tiles",

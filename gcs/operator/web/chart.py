@@ -134,6 +134,8 @@ class MBTilesChart:
                     "SELECT name, substr(value, 1, ?) FROM metadata", (MAX_METADATA_BYTES,)
                 ).fetchall()
             )
+            # The tiles' own zooms, not the metadata's (optional, and not always true): a view
+            # at a zoom the file lacks would be empty. One look-up each through the tiles' index.
             zooms = self._db.execute(
                 "SELECT MIN(zoom_level), MAX(zoom_level) FROM tiles"
             ).fetchone()
@@ -144,7 +146,7 @@ class MBTilesChart:
             raise ChartFileError(
                 f"{path}: not an MBTiles file (SQLite with metadata and tiles tables): {exc}"
             ) from None
-        if zooms is None or zooms[0] is None or first is None:
+        if zooms is None or zooms[0] is None or zooms[1] is None or first is None:
             raise ChartFileError(f"{path}: an MBTiles file without tiles")
         fmt = str(meta.get("format", "")).lower().replace("jpg", "jpeg")
         if fmt in ("pbf", "mvt"):
@@ -408,13 +410,13 @@ def open_chart(path: str | Path) -> Chart:
     """The chart in ``path``, MBTiles or PMTiles by its first bytes; raises :class:`ChartFileError`
     naming the file."""
     path = Path(path)
+    if path.exists() and not path.is_file():  # a folder, or a FIFO an open() would wait on
+        raise ChartFileError(f"{path}: not a regular file")
     try:
         with open(path, "rb") as f:
             head = f.read(16)
     except OSError as exc:
         raise ChartFileError(f"{path}: {exc.strerror or exc}") from None
-    if not path.is_file():
-        raise ChartFileError(f"{path}: not a regular file")
     if head.startswith(b"SQLite format 3\x00"):
         return MBTilesChart(path)
     return PMTilesChart(path)

@@ -84,6 +84,8 @@ function drawChart() {
   const loaded = CH.tiles.filter((t) => chartImage(CH.z, t[0], t[1]).ok).length;
   if (CH.prev.length && loaded < CH.tiles.length) drawTiles(ctx, CH.prev, CH.z0); else CH.prev = [];
   const drawn = drawTiles(ctx, CH.tiles, CH.z);
+  const note = document.getElementById("chartnote"), wide = " · zoom in: the chart at this scale is too many tiles";
+  if (CH.tooWide !== note.textContent.endsWith(wide)) note.textContent = CH.tooWide ? note.textContent + wide : note.textContent.slice(0, -wide.length);
   Object.assign(cv.dataset, { z: CH.z ?? "", tiles: drawn, listed: CH.tiles.length, failed: CH.failed, wide: CH.tooWide,
                               pending: CH.pending });
 }
