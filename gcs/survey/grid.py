@@ -5,34 +5,17 @@ cell ``(i, j)`` the square east ``[i·c, (i+1)·c)``, north ``[j·c, (j+1)·c)``
 so that merging a summary, two boats or two GCS processes is addition (in any order, the same
 grid). For each summary ``k`` of a cell, with weight ``w_k = 1/σ_k²`` (inverse variance):
 
-    W = Σ w_k     S1 = Σ w_k d_k     S2 = Σ w_k d_k²     SH = Σ w_k σh_k²
+    W = Σ w_k     S1 = Σ w_k d_k     S2 = Σ w_k d_k²     WW = Σ w_k²     SH = Σ w_k σh_k²
     n = number of summaries     hits = Σ hits_k     min = min min_k     max = max max_k
 
-and from them, per cell (depth m positive down, σ m):
-
-- depth ``d = S1 / W`` (the inverse-variance weighted mean);
-- its σ ``= √(1/W · max(1, χ²/(n−1)))``, with ``χ² = S2 − S1²/W = Σ w_k (d_k − d)²``: the
-  internal σ ``1/√W`` (two boats that agree: the σ of one over √2), inflated by the Birge ratio
-  when the summaries scatter more than their σ say (two boats that disagree by Δ raise it to
-  about Δ/2). ``u95 = 1.96 σ``;
-- **inconsistent** (flag 2) when ``n ≥ 2`` and ``χ²/(n−1) > K²`` with :data:`INCONSISTENT_K` = 3:
-  for two summaries, their difference exceeds 3 σ of the difference (``|Δ| > 3·√(σ1² + σ2²)``);
-- **flier** (flag 1) when the cell has fewer than :data:`MIN_HITS` soundings, at least
-  :data:`FLIER_MIN_NEIGHBOURS` neighbours (of its 8) with data, and its depth lies outside their
-  range ``[min, max]`` by more than the order's TVU at its depth plus its own u95: a spike, not a
-  slope (a plane slope always lies inside its neighbours' range). A cell of :data:`MIN_HITS` or
-  more soundings the boat accepted (its gridder already rejected fliers among them) is never a
-  flier here, however it stands out: a shoal's crest is shallower than all of its neighbours, and
-  it is the least depth a chart exists to show (shoal-biased, as hydrographic practice is: a
-  shoal sounding is not rejected automatically). Inconsistent wins over flier;
-- THU (95 %) ``= 2.45 · √(SH / W)``: the 2-D 95 % factor (√χ²₂(0.95) = 2.448) times the
-  weight-averaged fused horizontal σ of the vessels when they sent the cell (the
-  ``horizontal_sigma_m`` of each :class:`gcs.core.model.Soundings`). The cell's half size is not
-  added: the cell is the grid's resolution, which S-44 judges by coverage and feature detection,
-  not its position uncertainty (added, no cell over 4 m could ever meet Special's 2 m);
-- **compliant** (``ok``) when ``u95 ≤ TVU(d)``, ``THU ≤ THU_max(d)`` (:mod:`gcs.survey.s44`, the
-  grid's order), ``hits ≥`` :data:`MIN_HITS` (5: NOAA's Hydrographic Surveys Specifications ask
-  for 5 soundings a node of a complete-coverage grid) and no flag.
+What they say is :mod:`gcs.survey.judge`'s: depth ``S1/W``, its σ with a random-effects
+(DerSimonian–Laird) between-summary variance pooled over each tile's consistent cells, the
+inconsistent and flier flags, S-44 compliance; ``u95 = 1.96 σ``. THU (95 %) ``= 2.45 · √(SH/W)``:
+the 2-D 95 % factor (√χ²₂(0.95) = 2.448) times the weight-averaged fused horizontal σ of the
+vessels when they sent the cell (the ``horizontal_sigma_m`` of each
+:class:`gcs.core.model.Soundings`). The cell's half size is not added: the cell is the grid's
+resolution, which S-44 judges by coverage and feature detection, not its position uncertainty
+(added, no cell over 4 m could ever meet Special's 2 m).
 
 Storage is sparse: tiles of :data:`TILE_CELLS` × :data:`TILE_CELLS` cells (``ti = floor(i/32)``),
 each a row of 1024 in preallocated numpy arrays (a slot), made on a tile's first data. Cells
@@ -50,7 +33,6 @@ cells that are empty or not compliant, as a polygon in local ENU (m).
 
 from __future__ import annotations
 
-import base64
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -65,59 +47,40 @@ from dialect.soundings import CELL_INDEX_MAX, CellSummary
 from planner.survey_area import Region
 
 from ..errors import GridError, GridRecordError
-from .s44 import S44Order, s44_order, thu_m, tvu_m
+from . import grid_record
+from .grid_record import RECORD_SCHEMA
+from .judge import (
+    FLAG_FLIER,
+    FLAG_INCONSISTENT,
+    FLAG_NONE,
+    FLIER_MIN_NEIGHBOURS,
+    INCONSISTENT_K,
+    MAX_HOLIDAY_POLYGONS,
+    MIN_HITS,
+    Z95_1D,
+    Z95_2D,
+    Holiday,
+    depth_sigma,
+    holidays_of,
+    judge,
+)
+from .s44 import S44Order, s44_order
 
 #: Cells a tile side (a tile is 32 × 32 cells; ``ti = floor(i / 32)``).
 TILE_CELLS = 32
 _SHIFT = 5  # log2(TILE_CELLS)
 _TILE_N = TILE_CELLS * TILE_CELLS
-#: Soundings a cell needs to be compliant (NOAA HSSD: 5 a node for complete coverage).
-MIN_HITS = 5
-#: Summaries that scatter beyond this many σ flag their cell ``inconsistent``.
-INCONSISTENT_K = 3.0
-#: A cell is judged a flier against its neighbours only with at least this many of them.
-FLIER_MIN_NEIGHBOURS = 3
-#: Flags of a cell.
-FLAG_NONE, FLAG_FLIER, FLAG_INCONSISTENT = 0, 1, 2
 #: Cells are taken this far outside the area's bounding box, m (a boat's swath beyond its edge).
 AREA_MARGIN_M = 50.0
 #: Largest area the grid holds, in cells of its lattice (100 km² at 5 m cells).
 MAX_AREA_CELLS = 4_000_000
 #: Summaries queued before :meth:`LiveGrid.add` flushes by itself (bounds the queue).
 MAX_QUEUED = 1_000_000
-#: Holidays described as polygons (the largest first); the others are counted.
-MAX_HOLIDAY_POLYGONS = 50
 #: A summary's accepted ranges: depth m (positive down), σ m, horizontal σ m.
 DEPTH_RANGE_M = (-20.0, 12_000.0)
 MAX_SIGMA_M = 100.0
 MAX_HSIGMA_M = 1_000.0
-Z95_1D, Z95_2D = 1.96, 2.448
-RECORD_SCHEMA = "oceano.survey.grid/1"
 _FIELDS = attrgetter("i", "j", "depth_m", "sigma_m", "hits", "min_m", "max_m")
-_RECORD_DTYPE = np.dtype(
-    [
-        ("i", "<i4"),
-        ("j", "<i4"),
-        ("w", "<f8"),
-        ("s1", "<f8"),
-        ("s2", "<f8"),
-        ("sh", "<f8"),
-        ("n", "<i4"),
-        ("hits", "<i8"),
-        ("mn", "<f8"),
-        ("mx", "<f8"),
-    ]
-)
-
-
-@dataclass(frozen=True)
-class Holiday:
-    """A connected group of area cells without compliant data: its cell count, area (m²) and
-    outline (local ENU, m; None past the :data:`MAX_HOLIDAY_POLYGONS` largest)."""
-
-    cells: int
-    area_m2: float
-    polygon: Polygon | MultiPolygon | None
 
 
 @dataclass(frozen=True)
@@ -157,6 +120,7 @@ class _Slots:
     s1: NDArray[np.float64] = field(init=False)
     s2: NDArray[np.float64] = field(init=False)
     sh: NDArray[np.float64] = field(init=False)
+    ww: NDArray[np.float64] = field(init=False)
     n: NDArray[np.int32] = field(init=False)
     hits: NDArray[np.int64] = field(init=False)
     mn: NDArray[np.float64] = field(init=False)
@@ -174,6 +138,7 @@ class _Slots:
         ("s1", np.float64, 0.0),
         ("s2", np.float64, 0.0),
         ("sh", np.float64, 0.0),
+        ("ww", np.float64, 0.0),
         ("n", np.int32, 0),
         ("hits", np.int64, 0),
         ("mn", np.float64, np.inf),
@@ -369,6 +334,7 @@ class LiveGrid:
         np.add.at(s.s1.reshape(-1), g, w * depth_m)
         np.add.at(s.s2.reshape(-1), g, w * depth_m * depth_m)
         np.add.at(s.sh.reshape(-1), g, w * hsigma_m * hsigma_m)
+        np.add.at(s.ww.reshape(-1), g, w * w)
         np.add.at(s.n.reshape(-1), g, 1)
         np.add.at(s.hits.reshape(-1), g, hits)
         np.minimum.at(s.mn.reshape(-1), g, min_m)
@@ -410,34 +376,12 @@ class LiveGrid:
         s = self._s
         W, n = s.w[idx], s.n[idx]
         has = n > 0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            depth = np.where(has, s.s1[idx] / W, np.nan)
-            chi2 = np.maximum(s.s2[idx] - s.s1[idx] * depth, 0.0)
-            red = np.where(n >= 2, chi2 / np.maximum(n - 1, 1), 0.0)
-            sigma = np.sqrt(np.maximum(red, 1.0) / W)
-            thu = Z95_2D * np.sqrt(s.sh[idx] / W)
+        depth, sigma, red, _ = depth_sigma(W, s.s1[idx], s.s2[idx], s.ww[idx], n)
         u95 = np.where(has, Z95_1D * sigma, np.nan)
-        thu = np.where(has, thu, np.nan)
-        flag = np.zeros(depth.shape, np.int8)
-        flag[has & (n >= 2) & (red > INCONSISTENT_K**2)] = FLAG_INCONSISTENT
-        nbmin, nbmax, nbn = self._neighbour_range(idx, depth)
-        tol = tvu_m(depth, self.order) + u95
-        with np.errstate(invalid="ignore"):
-            spike = (
-                has
-                & (s.hits[idx] < MIN_HITS)
-                & (nbn >= FLIER_MIN_NEIGHBOURS)
-                & ((depth < nbmin - tol) | (depth > nbmax + tol))
-            )
-        flag[spike & (flag == FLAG_NONE)] = FLAG_FLIER
-        with np.errstate(invalid="ignore"):
-            ok = (
-                has
-                & (u95 <= tvu_m(depth, self.order))
-                & (thu <= thu_m(depth, self.order))
-                & (s.hits[idx] >= MIN_HITS)
-                & (flag == FLAG_NONE)
-            )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            thu = np.where(has, Z95_2D * np.sqrt(s.sh[idx] / W), np.nan)
+        neighbours = self._neighbour_range(idx, depth)
+        flag, ok = judge(depth, u95, thu, s.hits[idx], n, red, neighbours, self.order)
         changed = has & (
             _differs(depth, s.depth[idx])
             | _differs(u95, s.u95[idx])
@@ -642,22 +586,8 @@ class LiveGrid:
         self.flush()
         if self._holidays is not None:
             return self._holidays
-        from scipy import ndimage
-
         lay = self.layers()
-        bad = lay.in_area & ~lay.ok
-        labels, count = ndimage.label(bad)
-        out: list[Holiday] = []
-        if count:
-            sizes = np.bincount(labels.ravel(), minlength=count + 1)[1:]
-            order = np.argsort(-sizes, kind="stable")
-            c = self.cell_m
-            for rank, lab in enumerate(order.tolist()):
-                n = int(sizes[lab])
-                poly = None
-                if rank < MAX_HOLIDAY_POLYGONS:
-                    poly = _cells_polygon(labels == lab + 1, lay.i0, lay.j0, c)
-                out.append(Holiday(n, n * c * c, poly))
+        out = holidays_of(lay.in_area & ~lay.ok, lay.i0, lay.j0, self.cell_m, MAX_HOLIDAY_POLYGONS)
         self._holidays = out
         return out
 
@@ -683,101 +613,45 @@ class LiveGrid:
 
     # ------------------------------------------------------------- durability
     def to_record(self) -> dict:
-        """The grid's sums as a compact record: every cell with data packed little-endian
-        (``i, j`` int32; ``W, S1, S2, SH`` float64; ``n`` int32; ``hits`` int64; ``min, max``
-        float64) and base64-encoded, so a restored grid goes on merging exactly."""
+        """The grid's sums as a compact record (:mod:`gcs.survey.grid_record`), so a restored
+        grid goes on merging exactly."""
         self.flush()
         n = len(self._tiles)
         s = self._s
         has = s.n[:n] > 0
         slot, k = np.nonzero(has)
         tiles = np.asarray(self._tiles, np.int64).reshape(-1, 2)
-        rec = np.zeros(len(slot), _RECORD_DTYPE)
+        rec = np.zeros(len(slot), grid_record.RECORD_DTYPE)
         if len(slot):
             rec["i"] = tiles[slot, 0] * TILE_CELLS + (k & (TILE_CELLS - 1))
             rec["j"] = tiles[slot, 1] * TILE_CELLS + (k >> _SHIFT)
-        for name, src in (
-            ("w", s.w),
-            ("s1", s.s1),
-            ("s2", s.s2),
-            ("sh", s.sh),
-            ("n", s.n),
-            ("hits", s.hits),
-            ("mn", s.mn),
-            ("mx", s.mx),
-        ):
-            rec[name] = src[:n][has]
-        return {
-            "schema": RECORD_SCHEMA,
-            "cell_m": self.cell_m,
-            "order": self.order.name,
-            "cells": len(rec),
-            "data": base64.b64encode(rec.tobytes()).decode("ascii"),
-            "stats": dict(self.stats),
-        }
+        for name in grid_record.SUMS:
+            rec[name] = getattr(s, name)[:n][has]
+        return grid_record.pack(self.cell_m, self.order.name, rec, self.stats)
 
     @classmethod
     def from_record(cls, doc: object, area: Region, where: str = "grid") -> LiveGrid:
         """A grid from :meth:`to_record`'s record, every field checked; raises
         :class:`~gcs.errors.GridRecordError` naming ``where`` and the field."""
-
-        def fail(what: str) -> GridRecordError:
-            return GridRecordError(f"{where}: {what}")
-
-        if not isinstance(doc, dict) or doc.get("schema") != RECORD_SCHEMA:
-            raise fail(f"expected an object with schema {RECORD_SCHEMA!r}")
-        cell_m, order = doc.get("cell_m"), doc.get("order")
+        cell_m, order, rec = grid_record.unpack(doc, MAX_AREA_CELLS, where)
         try:
             grid = cls(cell_m, order, area)  # type: ignore[arg-type]
         except GridError as exc:
-            raise fail(str(exc)) from None
-        data, cells = doc.get("data"), doc.get("cells")
-        if not (isinstance(cells, int) and not isinstance(cells, bool)):
-            raise fail(f"cells = {cells!r}: expected a count")
-        if not 0 <= cells <= MAX_AREA_CELLS or not isinstance(data, str):
-            raise fail(f"cells = {cells}: expected 0..{MAX_AREA_CELLS} and base64 data")
-        if len(data) > 4 * math.ceil(cells * _RECORD_DTYPE.itemsize / 3) + 4:
-            raise fail(f"data: {len(data)} characters, more than {cells} cells take")
-        try:
-            raw = base64.b64decode(data, validate=True)
-        except ValueError:
-            raise fail("data: not base64") from None
-        if len(raw) != cells * _RECORD_DTYPE.itemsize:
-            raise fail(f"data: {len(raw)} bytes, expected {cells} x {_RECORD_DTYPE.itemsize} bytes")
-        rec = np.frombuffer(raw, _RECORD_DTYPE)
+            raise GridRecordError(f"{where}: {exc}") from None
         b = grid._box
-        finite = all(np.isfinite(rec[f]).all() for f in ("w", "s1", "s2", "sh", "mn", "mx"))
-        if cells and not (
-            finite
-            and (rec["w"] > 0).all()
-            and (rec["n"] >= 1).all()
-            and (rec["hits"] >= rec["n"]).all()
-            and (rec["sh"] >= 0).all()
-            and (rec["mn"] <= rec["mx"]).all()
-            and (rec["i"] >= b[0]).all()
-            and (rec["i"] <= b[2]).all()
-            and (rec["j"] >= b[1]).all()
-            and (rec["j"] <= b[3]).all()
-        ):
-            raise fail("data: a cell out of the area, or a sum not finite, positive or ordered")
-        if cells:
-            i, j = rec["i"].astype(np.int64), rec["j"].astype(np.int64)
-            key = (i - b[0]) * (b[3] - b[1] + 1) + (j - b[1])
-            if len(np.unique(key)) != cells:
-                raise fail("data: a cell appears twice")
+        i, j = rec["i"].astype(np.int64), rec["j"].astype(np.int64)
+        if not ((i >= b[0]) & (i <= b[2]) & (j >= b[1]) & (j <= b[3])).all():
+            raise GridRecordError(f"{where}: data: a cell out of the area")
+        if len(rec):
             tcode = ((i >> _SHIFT) - grid._ti0) * grid._ntj + ((j >> _SHIFT) - grid._tj0)
             for t in np.unique(tcode).tolist():
                 grid._new_slot(int(t))
             g = grid._slot_of[tcode] * _TILE_N + (j & 31) * TILE_CELLS + (i & 31)
-            s = grid._s
-            for name in ("w", "s1", "s2", "sh", "n", "hits", "mn", "mx"):
-                getattr(s, name).reshape(-1)[g] = rec[name]
+            for name in grid_record.SUMS:
+                getattr(grid._s, name).reshape(-1)[g] = rec[name]
             grid._derive(set(range(len(grid._tiles))))
-        st = doc.get("stats", {})
-        if isinstance(st, dict):
-            for key_, v in st.items():
-                if key_ in grid.stats and isinstance(v, int) and not isinstance(v, bool) and v >= 0:
-                    grid.stats[key_] = v
+        assert isinstance(doc, dict)  # unpack checked it
+        grid.stats = grid_record.stats_of(doc, grid.stats)
         return grid
 
 
@@ -789,31 +663,15 @@ def _differs(new: NDArray[np.float64], old: NDArray[np.float64]) -> NDArray[np.b
     return out
 
 
-def _cells_polygon(
-    mask: NDArray[np.bool_], i0: int, j0: int, cell_m: float
-) -> Polygon | MultiPolygon:
-    """The union of the cells of ``mask`` (rows j, columns i, from ``(i0, j0)``) as one polygon:
-    each row's runs as boxes, unioned."""
-    padded = np.pad(mask, ((0, 0), (1, 1))).astype(np.int8)
-    d = np.diff(padded, axis=1)
-    r0, c0 = np.nonzero(d == 1)
-    _, c1 = np.nonzero(d == -1)  # the same rows, in the same order
-    x0 = (i0 + c0) * cell_m
-    x1 = (i0 + c1) * cell_m
-    y0 = (j0 + r0) * cell_m
-    geom = shapely.union_all(shapely.box(x0, y0, x1, y0 + cell_m))
-    if isinstance(geom, (Polygon, MultiPolygon)):
-        return geom
-    return Polygon()
-
-
 __all__ = [
     "FLAG_FLIER",
     "FLAG_INCONSISTENT",
     "FLAG_NONE",
     "FLIER_MIN_NEIGHBOURS",
     "INCONSISTENT_K",
+    "MAX_HOLIDAY_POLYGONS",
     "MIN_HITS",
+    "RECORD_SCHEMA",
     "TILE_CELLS",
     "GridLayers",
     "Holiday",

@@ -59,9 +59,58 @@ def test_unequal_sigmas_weight_by_inverse_variance():
     c = _cell(g, 1, 1)
     w1, w2 = 1 / 0.02**2, 1 / 0.04**2
     assert c["depth_m"] == pytest.approx((w1 * 10.0 + w2 * 10.1) / (w1 + w2), abs=1e-9)  # 10.02
-    # chi2 = 0.1^2 / (0.02^2 + 0.04^2) = 5 > 1: sigma inflated by the Birge ratio sqrt(5)
-    assert c["u95_m"] == pytest.approx(1.96 * math.sqrt(5.0 / (w1 + w2)), abs=1e-9)
+    # Q = 0.1^2 / (0.02^2 + 0.04^2) = 5 on one degree of freedom, the tile's only pair: the
+    # DerSimonian-Laird tau^2 = (Q - 1) / (W - WW/W) = 4 / 1000 m^2, reaching the mean as
+    # tau^2 WW / W^2: sigma 0.0551 m (the better boat alone said 0.02)
+    W, WW = w1 + w2, w1 * w1 + w2 * w2
+    tau2 = (5.0 - 1.0) / (W - WW / W)
+    assert tau2 == pytest.approx(0.004)
+    assert c["u95_m"] == pytest.approx(1.96 * math.sqrt(1 / W + tau2 * WW / W**2), abs=1e-9)
     assert c["flag"] == FLAG_NONE  # 2.2 sigma of the difference: not inconsistent
+
+
+def _pairs(rng, bias_sigma_m: float, n: int = 600):
+    """``n`` cells of one tile each sounded twice by honest summaries (sigma 0.02-0.06 m), each
+    summary also off by a pass error of 1 sigma ``bias_sigma_m`` its sigma does not state."""
+    truth = 10.0 + 0.5 * rng.random(n)
+    out = []
+    for k in range(n):
+        i, j = k % 30, k // 30
+        for _ in range(2):
+            s = rng.uniform(0.02, 0.06)
+            d = truth[k] + s * rng.normal() + bias_sigma_m * rng.normal()
+            out.append(CellSummary(i, j, d, s, 20, d - 0.1, d + 0.1))
+    return truth, out
+
+
+def _honesty(g: LiveGrid, truth) -> tuple[float, float]:
+    cells = g.tile_cells(0, 0)
+    k = cells["k"]
+    err = cells["depth_m"] - truth[(k // 32) * 30 + k % 32]
+    sig = cells["u95_m"] / 1.96
+    return float(np.sqrt(np.mean(err**2)) / np.sqrt(np.mean(sig**2))), float(np.mean(sig))
+
+
+def test_a_tile_of_honest_agreeing_pairs_keeps_their_sigma_and_a_pass_error_is_measured():
+    """tau^2 pooled over a tile's consistent cells: honest pairs pool to ~0 (the merged sigma is
+    1/sqrt(W), no inflation), pairs whose passes disagree by 0.05 m pool to it; either way the
+    RMS error over the RMS stated sigma is ~1 (the Birge ratio gave 0.77 on honest pairs)."""
+    rng = np.random.default_rng(5)
+    honest_truth, honest = _pairs(rng, 0.0)
+    g = LiveGrid(5.0, "1a", AREA)
+    g.add(honest)
+    ratio, _ = _honesty(g, honest_truth)
+    assert 0.9 <= ratio <= 1.1
+    w = np.array([1 / c.sigma_m**2 for c in honest]).reshape(-1, 2).sum(axis=1)
+    internal = float(np.mean(1 / np.sqrt(w)))
+    _, mean_sigma = _honesty(g, honest_truth)
+    assert mean_sigma == pytest.approx(internal, rel=0.05)  # tau^2 ~ 0
+    biased_truth, biased = _pairs(rng, 0.05)
+    g = LiveGrid(5.0, "1a", AREA)
+    g.add(biased)
+    ratio, mean_sigma = _honesty(g, biased_truth)
+    assert 0.9 <= ratio <= 1.15
+    assert mean_sigma > 1.5 * internal  # the pass error, measured and stated
 
 
 def test_two_boats_5_sigma_apart_are_flagged_inconsistent_and_inflate_sigma():
@@ -226,9 +275,7 @@ def test_the_grid_record_round_trips_and_a_corrupt_one_is_refused():
     g.add(_block(0, 40, 0, 20, depth=lambda i, j: 8.0 + 0.1 * i + 0.05 * j, skip={(3, 3)}), 0.3)
     g.add([CellSummary(5, 5, 10.25, 0.03, 20, 10.1, 10.3)], 0.3)
     rec = g.to_record()
-    assert rec["cells"] == 799 and len(rec["data"]) <= 4 * math.ceil(
-        68 * 799 / 3
-    )  # 68 bytes a cell
+    assert rec["cells"] == 799 and len(rec["data"]) <= 4 * math.ceil(76 * 799 / 3)  # 76 B a cell
     back = LiveGrid.from_record(rec, AREA)
     a, b = g.layers(), back.layers()
     for name in ("depth_m", "u95_m", "thu95_m", "min_m", "max_m"):

@@ -451,12 +451,17 @@ def test_two_boats_over_the_same_cells_combine_and_their_sigma_shrinks(tmp_path:
     )
     assert np.array_equal(h12, h1 + h2)  # one layout (the area's), every sounding kept
     assert both["grid"]["soundings"] == sum(a["grid"]["soundings"] for a in alone)
-    # the live grid's combination of two summaries: inverse variance, inflated by how far apart
-    # they are in their σ (the consistency term), inconsistent beyond 3 σ
+    # the live grid's combination of two summaries: inverse variance; the consistent pairs pool
+    # their between-summary variance to 0 (honest boats: measured), an inconsistent one (beyond
+    # 3 σ) takes its own DerSimonian-Laird τ² (gcs.survey.judge)
     two = (h1 > 0) & (h2 > 0)
     formal = 1.0 / np.sqrt(1.0 / u1[two] ** 2 + 1.0 / u2[two] ** 2)
     z = 1.96 * np.abs(d1[two] - d2[two]) / np.sqrt(u1[two] ** 2 + u2[two] ** 2)  # σ = u95/1.96
-    assert np.allclose(u12[two], formal * np.maximum(1.0, z), rtol=2e-3)
+    w1, w2 = (1.96 / u1[two]) ** 2, (1.96 / u2[two]) ** 2
+    W, WW = w1 + w2, w1 * w1 + w2 * w2
+    tau2 = np.maximum(z * z - 1.0, 0.0) / (W - WW / W)  # Q = z² for two summaries
+    own = 1.96 * np.sqrt(1.0 / W + tau2 * WW / W**2)
+    assert np.allclose(u12[two], np.where(z > 3.0, own, formal), rtol=2e-3)
     assert both["grid"]["flagged"]["inconsistent"] == int((z > 3.0).sum())
     shared = (h1 >= 20) & (h2 >= 20)
     low = np.minimum(u1, u2)[shared]
