@@ -89,7 +89,8 @@ class VehicleConfig:
         apply (the newest accepted timestamp is then the only reference).
     depth_queue_cells : int
         Closed survey cells (:meth:`VehicleCore.queue_depth`) waiting for OCEANO_DEPTH_CELLS at
-        most; beyond, the oldest is dropped and counted (``depth_cells_dropped``).
+        most; beyond, the oldest is dropped and counted (``depth_cells_dropped``). Room for a
+        survey's backlog (a cell ~0.3 kB: 10 MB), which drains in the slots after the lines.
     depth_min_cells : int
         A depth frame waits until this many cells are queued (to amortise its ~30 B of header and
         framing) or its oldest cell is ``depth_max_age_s`` old (s).
@@ -127,7 +128,7 @@ class VehicleConfig:
     signing_max_lead_s: float | None = 10.0
     signing_window_s: float = 10.0
     downlink: str = "telemetry"
-    depth_queue_cells: int = 512
+    depth_queue_cells: int = 32_768
     depth_min_cells: int = 32
     depth_max_age_s: float = 12.0
     depth_step_m: float = 0.01

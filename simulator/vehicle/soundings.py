@@ -613,6 +613,31 @@ class OnboardGrid:
         return np.sum(sig2 * quad, axis=1)
 
 
+def combine_summaries(a: CellSummary, b: CellSummary) -> CellSummary:
+    """One summary of a cell from two of its summaries over disjoint soundings (the boat came
+    back before the first was sent): what the GCS's merge would make of the two
+    (:mod:`gcs.survey.judge`), inverse-variance weighted, hits added, min and max kept, and two
+    that disagree beyond 3 σ of their difference widened to their own DerSimonian–Laird
+    ``τ²`` (σ = half the difference for equal σ), so one summary on the link says no less."""
+    wa, wb = a.sigma_m**-2, b.sigma_m**-2
+    w = wa + wb
+    depth = (wa * a.depth_m + wb * b.depth_m) / w
+    q = (a.depth_m - b.depth_m) ** 2 / (a.sigma_m**2 + b.sigma_m**2)
+    var = 1.0 / w
+    if q > 9.0:
+        ww = wa * wa + wb * wb
+        var += (q - 1.0) / (w - ww / w) * ww / (w * w)
+    return CellSummary(
+        a.i,
+        a.j,
+        depth,
+        math.sqrt(var),
+        a.hits + b.hits,
+        min(a.min_m, b.min_m),
+        max(a.max_m, b.max_m),
+    )
+
+
 # --- reports -----------------------------------------------------------------------------------
 
 
@@ -677,6 +702,7 @@ __all__ = [
     "OnboardGrid",
     "SigmaModel",
     "SoundingLog",
+    "combine_summaries",
     "georeference",
     "ping_records",
     "read_sounding_log",

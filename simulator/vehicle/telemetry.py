@@ -33,13 +33,14 @@ from dialect.messages import (
 )
 from dialect.messages import Telemetry as TelemetryFrame
 from dialect.modes import RoverMode
-from dialect.soundings import CellSummary, DepthReport
+from dialect.soundings import DepthReport
 from dialect.stream import Frame
 from dialect.units import compass_cdeg, deg_to_e7, enu_from_compass
 from dialect.wrap import UINT32_RANGE, serial_delta
 from simulator.sensors import SensorReading
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.missions import mission_current_message
+from simulator.vehicle.soundings import combine_summaries
 from simulator.vehicle.state import (
     MANUAL_MODES,
     MISSION_PATH_ID,
@@ -540,7 +541,9 @@ class DepthFrames:
 
     :meth:`queue` takes the gridder's :class:`~dialect.soundings.DepthReport` s (their cells, each
     with its report's time, and the nadir depths); the queue is bounded
-    (``VehicleConfig.depth_queue_cells``), the oldest cell dropped first and counted. As the
+    (``VehicleConfig.depth_queue_cells``), the oldest cell dropped first and counted; a cell
+    closed again while it waits (the boat came back) is combined into its queued entry
+    (:func:`~simulator.vehicle.soundings.combine_summaries`), so it costs the link once. As the
     transmitter's filler (:class:`~simulator.vehicle.transmitter.Filler`) it is :meth:`ready`
     when ``depth_min_cells`` wait or the oldest is ``depth_max_age_s`` old, and packs as many of
     the oldest cells as the room left in the slot holds (:func:`dialect.depth_codec.pack`); the
@@ -551,11 +554,17 @@ class DepthFrames:
     def __init__(self, config: VehicleConfig, scratch) -> None:
         self.config = config
         self._scratch = scratch
-        self._cells: deque[tuple[int, float, CellSummary]] = deque()  # (time ms, queued s, cell)
+        self._cells: deque[list] = deque()  # [time ms, queued s, cell]
+        self._queued: dict[tuple[int, int], list] = {}  # a cell's entry in _cells
         self._nadirs: deque[tuple[int, float]] = deque(maxlen=16)  # (measured ms, depth m)
         self._cell_m = dc.DEFAULT_CELL_M
         self._fit: tuple[DepthCells, int] | None = None
-        self.stats = {"depth_frames_out": 0, "depth_cells_out": 0, "depth_cells_dropped": 0}
+        self.stats = {
+            "depth_frames_out": 0,
+            "depth_cells_out": 0,
+            "depth_cells_dropped": 0,
+            "depth_cells_combined": 0,
+        }
 
     def queue(self, report: DepthReport, now_s: float) -> None:
         self._cell_m = report.cell_m
@@ -571,10 +580,20 @@ class DepthFrames:
             except ValueError:
                 self.stats["depth_cells_refused"] = self.stats.get("depth_cells_refused", 0) + 1
                 continue
+            entry = self._queued.get((cell.i, cell.j))
+            if entry is not None:
+                entry[2] = combine_summaries(entry[2], cell)
+                self.stats["depth_cells_combined"] += 1
+                continue
             if len(self._cells) >= self.config.depth_queue_cells:
-                self._cells.popleft()
+                self._forget(self._cells.popleft())
                 self.stats["depth_cells_dropped"] += 1
-            self._cells.append((report.time_boot_ms, now_s, cell))
+            entry = [report.time_boot_ms, now_s, cell]
+            self._cells.append(entry)
+            self._queued[(cell.i, cell.j)] = entry
+
+    def _forget(self, entry: list) -> None:
+        self._queued.pop((entry[2].i, entry[2].j), None)
 
     @property
     def waiting(self) -> int:
@@ -623,7 +642,7 @@ class DepthFrames:
         frame, k = self._fit
         self._fit = None
         for _ in range(k):
-            self._cells.popleft()
+            self._forget(self._cells.popleft())
         self.stats["depth_frames_out"] += 1
         self.stats["depth_cells_out"] += k
         return frame.to_mavlink().pack(mav_obj)

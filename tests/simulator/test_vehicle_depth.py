@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 import dialect as mav
 from dialect.budget import realistic_depth_cells
 from dialect.messages import DepthCells, LinkPlan
@@ -72,6 +74,33 @@ def test_few_cells_wait_for_the_max_age_and_the_queue_drops_the_oldest() -> None
     report = DepthCells.from_mavlink(msg).report
     first = realistic_depth_cells(rows=2)[4][1]
     assert len(report.cells) == 10 and (report.cells[0].i, report.cells[0].j) == (first.i, first.j)
+
+
+def test_a_cell_closed_again_while_it_waits_is_combined_and_sent_once() -> None:
+    """The boat came back over a row it had not sent yet: the queue keeps one entry a cell,
+    the two summaries combined as the GCS would (inverse variance, hits added, min and max)."""
+    b = _bench(0.20, depth_min_cells=100, depth_max_age_s=2.5)
+    _queue_rows(b, 1)
+    first = b.core.depth._cells[0][2]
+    again = type(first)(first.i, first.j, first.depth_m + 0.02, first.sigma_m, 9, 1.0, 30.0)
+    t_ms = b.core.time_boot_ms(b.t)
+    b.core.queue_depth(DepthReport(t_ms, 5.0, math.nan, 0, (again,)), b.t)
+    assert b.core.depth.waiting == 7 and b.core.stats["depth_cells_combined"] == 1
+    late = b.run(4.7, dt_s=0.001, beacon_s=1.0)
+    ((_, msg),) = _of(late, "OCEANO_DEPTH_CELLS")
+    cells = DepthCells.from_mavlink(msg).report.cells
+    (one,) = [c for c in cells if (c.i, c.j) == (first.i, first.j)]
+    assert len(cells) == 7 and one.hits == first.hits + 9
+    assert one.depth_m == pytest.approx(first.depth_m + 0.01, abs=0.006)  # equal σ: the mean
+    assert one.sigma_m == pytest.approx(first.sigma_m / math.sqrt(2), abs=0.006)
+    assert one.min_m == pytest.approx(1.0, abs=0.01) and one.max_m == pytest.approx(30.0, abs=0.1)
+    assert b.core.depth.waiting == 0 and not b.core.depth._queued
+
+
+def test_the_queue_holds_a_surveys_backlog_by_default() -> None:
+    """At the default bound the queue keeps an hour's cells past what the slot took (3 cells/s
+    above the budget): none dropped, drained in the slots after."""
+    assert VehicleConfig().depth_queue_cells >= 3 * 3600
 
 
 # -- the shared depth slot ------------------------------------------------------------------------
