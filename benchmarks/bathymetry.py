@@ -127,7 +127,7 @@ def budget(lines: int, slot_bytes: int, slot_every_s: float, seed: int) -> None:
             report = DepthCells.from_mavlink(mav.MAVLink(None, 255, 0).decode(bytearray(frame)))
             gcs.add(report.report.cells, 0.2, 5.0)
 
-    def tick(now_s: float, closed) -> None:
+    def tick(now_s: float, closed: list[CellSummary]) -> None:
         nonlocal next_slot
         if closed:
             gridded.update((c.i, c.j) for c in closed)

@@ -257,7 +257,7 @@ def test_the_live_grid_of_honest_summaries_is_honest(realistic):
     row = live_table(live_grid(realistic.cells))
     assert row["n"] > 600
     assert 0.85 <= row["rms_z"] <= 1.2
-    assert 0.7 <= row["ratio"] <= 1.2  # the Birge term's max(1, ·) leans a two-pass cell safe
+    assert 0.7 <= row["ratio"] <= 1.2  # the edge cells past the line ends: their prior-wide σ
 
 
 def test_without_the_pings_common_errors_the_cells_are_overconfident():
