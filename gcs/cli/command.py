@@ -10,6 +10,13 @@ reply on stderr), or with ``--json`` as the reply's one JSON line, for scripts.
 ``--arg KEY=VALUE`` values are read as JSON when they parse (``speed_mps=1.5``,
 ``points=[[0,0],[10,5]]``, ``force=true``) and as strings otherwise. Exit status: 0 on an
 ok reply, 1 on an error reply, 2 on a timeout or when the GCS cannot be reached.
+
+The router is waited for ``--connect-timeout`` seconds (2 by default: a router on this machine or
+the ship's network answers in milliseconds), not the reply's ``--timeout``, so a command with no
+GCS running says so at once; the words name the wait and the flags that change it. When no GCS
+answers for ``--fleet``, the fleets that are on the bus (their GCS and vessel liveliness tokens, as
+``oceano console`` sweeps them) are named with the flag that picks one:
+``no GCS answers for fleet 'oceano'; fleets on the bus: demo (try --fleet demo)``.
 """
 
 from __future__ import annotations
@@ -19,6 +26,8 @@ import argparse
 from gcs.cli._zenoh_client import add_client_arguments, client_config
 
 COMMAND = "command"
+CONNECT_TIMEOUT_S = 2.0  # s: the router's wait (a local or LAN router answers in ms)
+SWEEP_S = 1.0  # s: the liveliness query of every fleet after a fleet did not answer
 HELP = "send an operator command (hold, resume, ...) to the GCS over Zenoh and print the reply"
 
 
@@ -56,7 +65,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=5.0,
         metavar="S",
-        help="seconds to wait for the router and then for the reply (default 5)",
+        help="seconds to wait for the reply (default 5)",
+    )
+    parser.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=CONNECT_TIMEOUT_S,
+        metavar="S",
+        help=f"seconds to wait for the router of --connect (default {CONNECT_TIMEOUT_S:g})",
     )
     parser.add_argument(
         "--json", action="store_true", help="print the reply as one JSON line (for scripts)"
@@ -83,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from gcs.bus import BusError, send_command
+    from gcs.bus import BusError, BusOpenError, CommandTimeout, FleetBus, send_command
 
     try:
         payload = {"verb": args.verb, **parse_args_kv(args.arg)}
@@ -91,9 +107,18 @@ def run(args: argparse.Namespace) -> int:
             payload["sysid"] = args.sysid
         if args.vessel is not None:
             payload["vessel"] = args.vessel
-        config = client_config(args, connect_timeout_s=args.timeout)
-        reply = send_command(config, None, payload, args.timeout)
-    except (BusError, ValueError) as exc:  # timeout, unreachable GCS, bad --arg or --cfg
+        if not args.connect_timeout >= 0:
+            raise ValueError(f"--connect-timeout {args.connect_timeout!r}: must be >= 0")
+        config = client_config(args, connect_timeout_s=args.connect_timeout)
+        with FleetBus(config) as bus:
+            try:
+                reply = send_command(bus, None, payload, args.timeout)
+            except CommandTimeout as exc:
+                raise CommandTimeout(unanswered(bus.session, config, exc)) from None
+    except BusOpenError as exc:
+        print(f"oceano command: {unreachable(config, args, exc)}", file=sys.stderr)
+        return 2
+    except (BusError, ValueError) as exc:  # timeout, bad --arg or --cfg
         print(f"oceano command: {exc}", file=sys.stderr)
         return 2
     if args.json:
@@ -103,6 +128,66 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"oceano command: {describe_error(args.verb, reply.get('error'))}", file=sys.stderr)
     return 0 if reply.get("ok") else 1
+
+
+def unreachable(config, args: argparse.Namespace, exc: Exception) -> str:
+    """No session: where it looked, how long it waited, and the flags that change either."""
+    where = ", ".join(config.connect)
+    text = str(exc)
+    if "Unable to connect" not in text:
+        return text  # a TLS file, a config: the bus's own words name it
+    login = f", or it refused the login of --user {args.user}" if args.user else ""
+    return (
+        f"no GCS or zenoh router answers at {where} within {config.connect_timeout_s:g} s "
+        f"(--connect-timeout){login}: is oceano gcs running? --connect names where it listens"
+    )
+
+
+def unanswered(session, config, exc: Exception) -> str:
+    """Why a command had no reply: the fleet has no GCS on this bus (then the fleets that are
+    there, and the flag to pick one), or its GCS did not answer in time (``exc``'s words)."""
+    fleets = fleets_on_bus(session, SWEEP_S)
+    if config.fleet in fleets:
+        return str(exc)
+    where = ", ".join(config.connect)
+    if not fleets:
+        return (
+            f"no GCS answers for fleet {config.fleet!r}, and no fleet is on the bus at {where} "
+            "(a GCS run with --no-zenoh, or on another --connect?)"
+        )
+    return (
+        f"no GCS answers for fleet {config.fleet!r}; fleets on the bus: "
+        f"{', '.join(describe_fleets(fleets))} (try --fleet {next(iter(fleets))})"
+    )
+
+
+def fleets_on_bus(session, timeout_s: float) -> dict[str, tuple[int, int]]:
+    """``{fleet: (GCS processes, vessels)}`` of the liveliness tokens on the bus now, by name."""
+    from gcs.bus.keys import EVERY_FLEET_ALIVE, KEY_ROOT
+
+    seen: dict[str, tuple[set, set]] = {}
+    live = session.liveliness()
+    for pattern, part in ((f"{KEY_ROOT}/*/gcs/*/alive", 0), (EVERY_FLEET_ALIVE, 1)):
+        for reply in live.get(pattern, timeout=timeout_s):
+            if reply.ok is None:
+                continue
+            chunks = str(reply.ok.key_expr).split("/")
+            if len(chunks) == 5:  # oceano/<fleet>/{gcs,vessel}/<name or id>/alive
+                seen.setdefault(chunks[1], (set(), set()))[part].add(chunks[3])
+    return {f: (len(g), len(v)) for f, (g, v) in sorted(seen.items())}
+
+
+def describe_fleets(fleets: dict[str, tuple[int, int]]) -> list[str]:
+    """``demo (1 GCS, 3 vessels)`` for each fleet of :func:`fleets_on_bus`."""
+    return [
+        f"{name} ({plural(g, 'GCS', 'GCS')}, {plural(v, 'vessel')})"
+        for name, (g, v) in fleets.items()
+    ]
+
+
+def plural(n: int, one: str, many: str | None = None) -> str:
+    """``1 boat``, ``3 boats``: a count and its noun, agreed."""
+    return f"{n} {one if n == 1 else many or one + 's'}"
 
 
 # ------------------------------------------------------------------ for a person

@@ -5,9 +5,10 @@ mesh), subscribes to ``oceano/<fleet>/vessel/**`` and to the vessels' liveliness
 (with history, so it learns tokens that already exist), then asks the GCS's queryables for
 the latest state, path and link of every vessel, so a console started late shows the whole
 fleet at once; it asks again whenever a GCS's queryables (re)appear. The table is redrawn about once
-a second until Ctrl-C or ``--duration``. ``--once`` prints the table after the initial query and
-exits. ``--json`` prints one compact JSON object per received payload instead, flushed line by
-line::
+a second until Ctrl-C, SIGTERM or ``--duration``, and the console says which on stderr
+(``oceano console: stopped by SIGTERM after 40 s``). ``--once`` prints the table after the initial
+query and exits. ``--json`` prints one compact JSON object per received payload instead, flushed
+line by line::
 
     {"key": "oceano/default/vessel/2/state", "via": "sub", "payload": {...}, "recv_wall_s": ...}
 
@@ -79,10 +80,12 @@ def run(args: argparse.Namespace) -> int:
     import signal
     import sys
     import threading
+    import time
 
     import zenoh
 
     from gcs.bus import BusError, zenoh_reason
+    from gcs.cli._stop import StopReason, stop_words
 
     if args.zenoh_log:
         zenoh.init_log_from_env_or(args.zenoh_log)
@@ -93,11 +96,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano console: {exc}", file=sys.stderr)
         return 2
 
-    def on_term(signum, frame):
+    reason = StopReason()
+
+    def on_stop(signum, frame):
+        reason.signal(signum)
         raise KeyboardInterrupt
 
     in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, on_term) if in_main else None
+    stops = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, on_stop) for sig in stops} if in_main else {}
+    start = time.monotonic()
     try:
         try:
             session = zenoh.open(conf)
@@ -108,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
             )
             return 2
         with session:
-            _Console(args, session, config.fleet).run()
+            _Console(args, session, config.fleet, reason).run()
     except KeyboardInterrupt:
         pass  # before the session was open: nothing to show
     except BrokenPipeError:
@@ -116,9 +124,13 @@ def run(args: argparse.Namespace) -> int:
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if not args.once or reason.why:  # --once is one look, said by its table
+        after = f"{time.monotonic() - start:.0f} s"
+        print(f"oceano console: {stop_words(reason.why, (), after)}", file=sys.stderr, flush=True)
     return 0
 
 
@@ -126,11 +138,11 @@ class _Console:
     """The loop of one console: events from the watch into the feed, lines out, the table
     redrawn."""
 
-    def __init__(self, args: argparse.Namespace, session, fleet: str) -> None:
+    def __init__(self, args: argparse.Namespace, session, fleet: str, reason) -> None:
         from gcs.bus import FleetWatch
         from gcs.operator.console import FleetView
 
-        self.args = args
+        self.args, self.reason = args, reason
         self.view = FleetView(fleet, stale_after_s=args.stale_after)
         self.watch = FleetWatch(session, fleet, timeout_s=max(0.1, args.wait))
         self.feed = None  # a ConsoleFeed, once the watch has started
@@ -158,6 +170,7 @@ class _Console:
         while True:
             now = time.monotonic()
             if deadline is not None and now >= deadline:
+                self.reason.duration(args.duration)
                 break
             if args.once and watch.idle:
                 if view.vessels or view.other_fleets is not None:

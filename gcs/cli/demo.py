@@ -249,12 +249,24 @@ def describe(summary: dict) -> list[str]:
     return lines
 
 
+def _why(summary: dict, cfg) -> str:
+    """Why the demo stopped, for :func:`gcs.cli._stop.stop_words`: ``by SIGTERM``, ``at the end
+    of --duration 900 simulated s``, ``once every boat had finished``."""
+    return {
+        "finished": "once the survey ended" if "survey" in summary else "once every boat finished",
+        "time": f"at the end of --duration {cfg.duration_s:g} simulated s",
+        "interrupted": "by Ctrl-C (SIGINT)",
+        "terminated": "by SIGTERM",
+    }.get(str(summary.get("ended")), f"({summary.get('ended')})")
+
+
 def run(args: argparse.Namespace) -> int:
     import json
     import signal
     import sys
     from pathlib import Path
 
+    from gcs.cli._stop import stop_words
     from gcs.demo import DemoConfig, DemoError, StopRequest, run_demo
 
     if args.standard_boats < 0:
@@ -335,10 +347,10 @@ def run(args: argparse.Namespace) -> int:
     wrote = [str(cfg.summary_path), *summary.get("plots", [])]
     if args.json:
         print(json.dumps(summary))
-        print(f"oceano demo: wrote {', '.join(wrote)}", file=sys.stderr)
     else:
         print("\n".join(describe(summary)))
         print(f"wrote {', '.join(wrote)}")
+    print(f"oceano demo: {stop_words(_why(summary, cfg), wrote)}", file=sys.stderr, flush=True)
     if summary.get("ended") in ("interrupted", "terminated"):
         return (
             130 if summary["ended"] == "interrupted" else 143

@@ -13,7 +13,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from gcs.link.urls import FORM_HELP
 
     parser.add_argument(
-        "--config", metavar="FILE", help="gcs.toml (see gcs/config.py); flags override it"
+        "--config",
+        metavar="FILE",
+        help="gcs.toml; flags override it. Every key with its default, each table documented: "
+        "oceano gcs --print-config > gcs.toml (README: 'Configuration')",
+    )
+    parser.add_argument(
+        "--print-config",
+        action="store_true",
+        help="write the configuration --config and the flags give (without them: the defaults) "
+        "as TOML on stdout, and exit",
     )
     parser.add_argument(
         "--link",
@@ -447,6 +456,8 @@ def run(args: argparse.Namespace) -> int:
 
     from gcs.errors import GcsError
 
+    if args.print_config:
+        return print_config(args)
     setup_logging(verbose=args.verbose, quiet=args.quiet)
     try:
         cfg = build_config(args)
@@ -456,7 +467,68 @@ def run(args: argparse.Namespace) -> int:
     if not args.time_scale > 0:
         print(f"oceano gcs: --time-scale {args.time_scale}: must be positive", file=sys.stderr)
         return 2
-    return asyncio.run(_main(cfg, args.duration, args.summary_out, args.time_scale))
+    try:
+        return asyncio.run(_main(cfg, args.duration, args.summary_out, args.time_scale))
+    except GcsError as exc:
+        print(f"oceano gcs: {in_use(exc, cfg, args) or exc}", file=sys.stderr)
+        return 2
+
+
+def print_config(args: argparse.Namespace) -> int:
+    """``--print-config``: the configuration the flags and ``--config`` give (the defaults without
+    either) as a ``gcs.toml`` on stdout, each table under its own documentation; nothing runs."""
+    import sys
+
+    from gcs.cli._toml import config_toml
+    from gcs.errors import GcsError
+
+    try:
+        cfg = build_config(args)
+    except GcsError as exc:
+        print(f"oceano gcs: {exc}", file=sys.stderr)
+        return 2
+    sys.stdout.write(config_toml(cfg))
+    return 0
+
+
+def in_use(exc: BaseException, cfg, args: argparse.Namespace) -> str | None:
+    """A port this GCS would listen on that another process holds, in words that name the flag
+    that moves it (``--zenoh-listen``, ``--link``, ``--mavlink-out``); None for any other
+    error."""
+    import errno
+    import re
+
+    from gcs.errors import BusOpenError, TransportError
+
+    if isinstance(exc, BusOpenError):
+        found = re.search(r"bound to (\S+?): \[.*(Address already in use|os error 98)", str(exc))
+        if found is None:
+            return None
+        where = found.group(1)
+        whence = (
+            "--zenoh-listen"
+            if args.zenoh_listen
+            else f"[zenoh] listen of {args.config}"
+            if args.config
+            else "the default --zenoh-listen"
+        )
+        return (
+            f"{whence} {where}: the port is in use (another oceano gcs, or a zenohd?); "
+            f"move it with --zenoh-listen {where.rpartition(':')[0]}:PORT, or run --no-zenoh"
+        )
+    cause = exc.__cause__
+    if not isinstance(exc, TransportError) or getattr(cause, "errno", None) != errno.EADDRINUSE:
+        return None
+    url = str(exc).partition(": ")[0]
+    flag, kind = "--link", "link"
+    if any(o.url == url for o in cfg.mavlink_outs):
+        flag, kind = "--mavlink-out", "mavlink_out"
+    given = args.link if flag == "--link" else args.mavlink_out
+    whence = flag if given else f"[[{kind}]] url of {args.config}" if args.config else flag
+    return (
+        f"{whence} {url}: port {url.rpartition(':')[2]} is in use (another oceano gcs, or another "
+        f"program, holds it); give {flag} another port"
+    )
 
 
 async def _main(
@@ -469,16 +541,14 @@ async def _main(
     import sys
     import time
 
+    from gcs.cli._stop import StopReason, stop_words
     from gcs.errors import GcsError
-    from gcs.service.shell import GcsService
+    from gcs.service.shell import GcsService, words
 
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, stop.set)
-    if duration is not None:
-        loop.call_later(duration, stop.set)
+    reason = StopReason()
+    reason.install(loop, stop.set, duration)
     bus_cm = contextlib.nullcontext(None)
     if cfg.zenoh.enabled:
         from gcs.bus import BusConfig, FleetBus, read_credentials
@@ -509,28 +579,30 @@ async def _main(
         except GcsError as exc:
             print(f"oceano gcs: {exc}", file=sys.stderr)
             return 2
-    try:
-        with bus_cm as bus:
-            t0 = time.monotonic()
-            service = GcsService(
-                cfg,
-                bus=bus,
-                clock=lambda: t0 + (time.monotonic() - t0) * time_scale,
-                time_scale=time_scale,
-                mesh=_mesh(cfg, bus),
-            )
-            if (
-                cfg.signing_key or cfg.signing_key_dir
-            ):  # SIGHUP: read the key files again (oceano keys rotate)
-                with contextlib.suppress(NotImplementedError, AttributeError):
-                    loop.add_signal_handler(signal.SIGHUP, _reload_keys, service, cfg)
-            await service.run(stop)
-    except GcsError as exc:
-        print(f"oceano gcs: {exc}", file=sys.stderr)
-        return 2
+    t0 = time.monotonic()
+    with bus_cm as bus:  # a GcsError (a port in use, a file) goes to run(), which words it
+        service = GcsService(
+            cfg,
+            bus=bus,
+            clock=lambda: t0 + (time.monotonic() - t0) * time_scale,
+            time_scale=time_scale,
+            mesh=_mesh(cfg, bus),
+        )
+        if (
+            cfg.signing_key or cfg.signing_key_dir
+        ):  # SIGHUP: read the key files again (oceano keys rotate)
+            with contextlib.suppress(NotImplementedError, AttributeError):
+                loop.add_signal_handler(signal.SIGHUP, _reload_keys, service, cfg)
+        await service.run(stop)
     if summary_out:
         with open(summary_out, "w") as f:
             json.dump(service.summary(), f, indent=2, default=str)
+    tlog = cfg.tlog_config
+    files = [summary_out, cfg.states_out, cfg.state_db]
+    if tlog is not None:  # rotated: its index names the files
+        rotated = tlog.rotate_mb or tlog.rotate_s
+        files.insert(1, f"{tlog.path}.index" if rotated else tlog.path)
+    words.info("GCS %s", stop_words(reason.why, files, f"{time.monotonic() - t0:.0f} s"))
     return 0
 
 

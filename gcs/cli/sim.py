@@ -9,7 +9,9 @@ listen on ``PORT + k``; ``--gcs serial:DEVICE:BAUD`` puts all boats on one seria
 speed and heading into ``DIR/boat<sysid>/`` and ``--truth-out FILE`` writes each boat's true
 track (``.npz``, or JSON lines for ``.jsonl``; see :meth:`simulator.fleet.SimFleet.truth_arrays`).
 The run ends with a few lines per boat (mission done, cross-track RMS from its path, frames)
-and the files it wrote; the counters as JSON go to ``--summary-out FILE``, or, with ``--json``,
+and the files it wrote, and one line on stderr of why it stopped (Ctrl-C, SIGTERM, the end of
+``--duration``) naming them again: ``oceano sim: stopped by SIGTERM after 42 simulated s; wrote
+...``; the counters as JSON go to ``--summary-out FILE``, or, with ``--json``,
 to stdout as its last line (for scripts).
 
 All times are simulated seconds (the boat's 1 Hz heartbeat, sample rates, airtime at
@@ -281,6 +283,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
     import time
 
+    from gcs.cli._stop import StopReason, stop_words
     from gcs.errors import GcsError
     from gcs.sitl.vehicle_io import serve
     from planner import PlannerError, bundled_mission_path, load_mission
@@ -341,14 +344,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano sim: {exc}", file=sys.stderr)
         return 2
 
+    reason = StopReason()
+    t0_s = sim.t_s
+
     async def main() -> None:
         stop = asyncio.Event()
+        # not the main thread, or no signals here: stop by --duration (simulated s, serve's)
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                loop.add_signal_handler(sig, stop.set)
-            except (NotImplementedError, RuntimeError, ValueError):
-                pass  # not the main thread, or no signals here: stop by --duration
+        reason.install(loop, stop.set)
 
         def reload() -> None:  # SIGHUP: the key files again (oceano keys rotate / retire)
             try:
@@ -381,7 +384,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano sim: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        pass
+        reason.signal(signal.SIGINT)
+    if args.duration is not None and sim.t_s - t0_s >= args.duration - 1e-6:
+        reason.duration(args.duration, "simulated s")
     wrote = []
     for sounder in sim.sounders:
         if sounder.log is not None:
@@ -399,13 +404,13 @@ def run(args: argparse.Namespace) -> int:
         Path(args.summary_out).write_text(json.dumps(summary, indent=2) + "\n")
         wrote.append(args.summary_out)
     if args.json:
-        if wrote:
-            print(f"oceano sim: wrote {', '.join(map(str, wrote))}", file=sys.stderr)
         print(json.dumps(summary))
     else:
         print(describe(summary, sim))
-        if wrote:
+        if wrote:  # the report's own list; stderr's stop line names them too
             print(f"wrote {', '.join(map(str, wrote))}")
+    after = f"{sim.t_s - t0_s:.0f} simulated s"
+    print(f"oceano sim: {stop_words(reason.why, wrote, after)}", file=sys.stderr, flush=True)
     return 0
 
 
@@ -454,7 +459,8 @@ def describe(summary: dict, sim) -> str:
 
     from simulator.paths import cross_track_error
 
-    lines = [f"oceano sim: {len(summary['boats'])} boat(s), {summary['t_s']:.0f} simulated s"]
+    n = len(summary["boats"])
+    lines = [f"oceano sim: {n} boat{'' if n == 1 else 's'}, {summary['t_s']:.0f} simulated s"]
     for i, (core, b) in enumerate(zip(sim.cores, summary["boats"])):
         ref, log = core.reference_xy, sim.fleet.log
         xte = ""

@@ -77,6 +77,7 @@ SCHEMA_VERSION = 2  # 1: vessel and path tables only (no header); 2: + meta, app
 MAX_PATH_ID = 65535  # the wire's uint16, 0 excluded
 WAL_MAX_BYTES = 1 << 20  # checkpoint (TRUNCATE) once the WAL is past this after a write
 BUSY_TIMEOUT_MS = 5000  # sqlite3.connect's default, restored after a checkpoint
+CLOSE_BUSY_MS = 500  # how long close waits for a reader before it leaves the file in WAL mode
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 _TABLES_1 = {
     "vessel": ("sysid", "kind", "next_path_id", "estimate"),
@@ -780,4 +781,15 @@ class Store:
         return self._fail(f"cannot write: {exc}")
 
     def close(self) -> None:
+        """Close the DB whole: the WAL folded into the file and the journal mode back to DELETE,
+        so that after a clean exit the file alone is the state (no ``-wal``/``-shm`` beside it)
+        and a read-only reader (``oceano replay --db``, the demo), which would make those files
+        for a WAL file and cannot remove them, makes none. The next open turns WAL on again. A
+        reader holding the file now keeps it in WAL: its files go with the last writer's close."""
+        if self._db is not None:
+            try:
+                self._db.execute(f"PRAGMA busy_timeout={CLOSE_BUSY_MS}")
+                self._db.execute("PRAGMA journal_mode=DELETE")
+            except sqlite3.Error as exc:  # a reader holds it: left in WAL, said, not raised
+                log.info("state DB %s: left in WAL mode at close (%s)", self.path, exc)
         self._close_db()
