@@ -4,15 +4,21 @@
 
 Every figure comes from frames packed from a realistic run (dialect.budget.realistic_samples);
 the last column is each encoding's bytes per sample relative to GLOBAL_POSITION_INT + ATTITUDE +
-SCALED_IMU, the peer.
+SCALED_IMU, the peer. The oceano_telemetry row is the encoding in use, priced and counted by the
+GCS's link plan (gcs.cli.link_budget.telemetry_budget).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repository, before gcs.py here
 
 from dialect.budget import LinkParams, format_table, measure
 from dialect.units import BAUD
+from gcs.cli.link_budget import telemetry_budget
 
 
 def main() -> None:
@@ -23,7 +29,8 @@ def main() -> None:
     args = parser.parse_args()
     for signed in (False, True):
         params = LinkParams(baud=args.baud, rate_hz=args.rate, batch_len=args.batch, signed=signed)
-        print(format_table(params, measure(params), ratio_to="standard"))
+        rows = measure(params) + [telemetry_budget(params)]  # the encoding in use, as planned
+        print(format_table(params, rows, ratio_to="standard"))
         print()
     print("batch length sweep (unsigned): samples per frame -> bytes per sample, max boats")
     for n in (1, 2, 3, 5, 8, 10, 20):
