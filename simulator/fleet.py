@@ -43,9 +43,16 @@ class SimFleet:
     origin : GeoOrigin
         Origin of the physics frame, and every boat's origin until a GCS sends one.
     mission : planner.Mission, optional
-        When given, every boat starts armed in AUTO on the planned mission (boat ``k``
-        ``10·k`` m behind its start on the first leg's line). Without it the boats lie
+        When given, every boat starts armed in AUTO on the planned mission: with ``lane_m`` 0
+        all on the one path (boat ``k`` ``10·k`` m behind its start on the first leg's line),
+        else boat ``k`` on its own copy of it (:meth:`lane_offset`). Without it the boats lie
         disarmed in HOLD at ``(0, −10·k)`` m, heading east.
+    lane_m : float
+        The lateral distance between the paths of boats that share ``mission`` (m, >= 0): boat
+        ``k``'s waypoints are the mission's moved ``k · lane_m`` to the left of its first leg
+        (a shift, as the GCS's ``offset_m`` moves a mission: beside each other on legs parallel to
+        the first, one behind the other on legs across it), planned and fenced on their own.
+        ``oceano sim --lane-spacing`` (10 m by default).
     sysid_base : int
         System id of boat 0; boat ``k`` is ``sysid_base + k``.
     seed : int
@@ -114,7 +121,10 @@ class SimFleet:
         sonar: SonarSpec | None = None,
         sounding_log: Callable[[int], BinaryIO] | None = None,
         cell_m: float = DEFAULT_CELL_M,
+        lane_m: float = 0.0,
     ) -> None:
+        if not lane_m >= 0:
+            raise SimulatorParameterError(f"lane_m = {lane_m!r}: must be >= 0 (m)")
         if n_boats < 1:
             raise SimulatorParameterError(f"n_boats = {n_boats!r}: must be >= 1")
         if switch_on_s is not None and (
@@ -129,15 +139,22 @@ class SimFleet:
             )
         cfg = VehicleConfig() if config is None else config
         self.path = None
+        self.paths: list = []  # each boat's planned path (with a mission)
+        self.lane_m = float(lane_m)
         start, x0 = x0, np.zeros((n_boats, 5))
         if mission is not None:
             cfg = replace(cfg, limits=mission.limits, spacing_m=mission.spacing_m)
             self.path = plan_mission(mission)
-            px, py, th = self.path.x_m[0], self.path.y_m[0], self.path.heading_rad[0]
+            th = self.path.heading_rad[0]
+            self.paths = [self.path] + [
+                self._lane_path(mission, self.lane_offset(k, th), sysid_base + k)
+                for k in range(1, n_boats)
+            ]
             k = np.arange(n_boats)
-            x0[:, 0] = px - 10.0 * k * np.cos(th)
-            x0[:, 1] = py - 10.0 * k * np.sin(th)
-            x0[:, 3] = th
+            behind = 0.0 if lane_m else 10.0  # one path: the boats in a file along it
+            x0[:, 0] = [p.x_m[0] for p in self.paths] - behind * k * np.cos(th)
+            x0[:, 1] = [p.y_m[0] for p in self.paths] - behind * k * np.sin(th)
+            x0[:, 3] = [p.heading_rad[0] for p in self.paths]
         else:
             x0[:, 1] = -10.0 * np.arange(n_boats)
         if start is not None:
@@ -187,13 +204,34 @@ class SimFleet:
         if mission is not None:
             from planner import to_geodetic
 
-            wps = np.asarray(mission.waypoints_xy_m, float)
-            lat, lon = to_geodetic(wps[:, 0], wps[:, 1], origin)
-            for core in self.cores:
+            for i, (core, path) in enumerate(zip(self.cores, self.paths)):
+                wps = np.asarray(mission.waypoints_xy_m, float) + self.lane_offset(i, th)
+                lat, lon = to_geodetic(wps[:, 0], wps[:, 1], origin)
                 core.home = core.frame.latlon(core.state.x_m, core.state.y_m)
                 core.load_mission_waypoints(lat, lon)
                 core.set_armed(True)
-                core.follow_planned(self.path, list(range(1, len(wps) + 1)), wps)
+                core.follow_planned(path, list(range(1, len(wps) + 1)), wps)
+
+    def lane_offset(self, k: int, heading_rad: float) -> np.ndarray:
+        """Boat ``k``'s shift of the shared mission (local ENU, m): ``k · lane_m`` along the left
+        normal of a first leg heading ``heading_rad`` (from east, counter-clockwise)."""
+        d = k * self.lane_m
+        return np.array([-d * np.sin(heading_rad), d * np.cos(heading_rad)])
+
+    @staticmethod
+    def _lane_path(mission: Mission, offset: np.ndarray, sysid: int):
+        """The mission moved by ``offset`` (m), planned; a shift off the geofence's water is a
+        :class:`SimulatorParameterError` naming the boat and the shift."""
+        from planner import PlannerError
+
+        moved = replace(mission, waypoints_xy_m=np.asarray(mission.waypoints_xy_m) + offset)
+        try:
+            return plan_mission(moved)
+        except PlannerError as exc:
+            raise SimulatorParameterError(
+                f"boat {sysid}: the mission moved {float(np.hypot(*offset)):.0f} m to the left "
+                f"of its first leg (lane_m) cannot be sailed: {exc}; a smaller lane spacing"
+            ) from None
 
     @property
     def t_s(self) -> float:

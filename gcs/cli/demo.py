@@ -191,6 +191,8 @@ class _Bars:
 
 def describe(summary: dict) -> list[str]:
     """The end of a run for a person: a line per boat, the link, the consoles, the time."""
+    import math
+
     lines = []
     task = "route" if "survey" in summary else "mission"
     for sysid, b in summary["boats"].items():
@@ -231,9 +233,14 @@ def describe(summary: dict) -> list[str]:
             )
             for counts in summary["consoles"].values()
         ]
+        least = min(shares, default=0.0)  # > 1 when a console counted a state twice (get + put)
         lines.append(
-            f"consoles: {len(shares)} recording, each received at least "
-            f"{min(shares, default=0):.0%} of the states the GCS published"
+            f"consoles: {len(shares)} recording, each received "
+            + (
+                "every state the GCS published"
+                if least >= 1.0
+                else f"at least {math.floor(100 * least)}% of the states the GCS published"
+            )
         )
     ended = {
         "finished": "the survey is complete" if "survey" in summary else "every boat finished",
@@ -267,6 +274,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gcs.cli._stop import stop_words
+    from gcs.cli.command import plural
     from gcs.demo import DemoConfig, DemoError, StopRequest, run_demo
 
     if args.standard_boats < 0:
@@ -330,7 +338,7 @@ def run(args: argparse.Namespace) -> int:
                 else "on the Limfjord mission"
             )
             show.log(
-                f"{cfg.boats + cfg.standard_boats} boats {what}, x{cfg.speed:g} the wall "
+                f"{plural(cfg.boats + cfg.standard_boats, 'boat')} {what}, x{cfg.speed:g} the wall "
                 f"clock, at most {cfg.duration_s:g} simulated s; output in {cfg.out}/ (Ctrl-C: "
                 "stop and write the summary)"
             )

@@ -15,8 +15,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config",
         metavar="FILE",
-        help="gcs.toml; flags override it. Every key with its default, each table documented: "
-        "oceano gcs --print-config > gcs.toml (README: 'Configuration')",
+        help="gcs.toml; flags override it. A documented example, every key with its default and "
+        "what it is for: oceano gcs --print-config > gcs.toml",
     )
     parser.add_argument(
         "--print-config",

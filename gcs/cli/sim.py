@@ -5,14 +5,16 @@ standard telemetry and mission protocol, the oceano dialect) on the simulator's 
 paced to the wall clock by ``--speed``. ``--gcs udpout:HOST:PORT`` sends to a GCS that
 listens (every boat from its own source port); ``--gcs udpin:HOST:PORT`` makes boat ``k``
 listen on ``PORT + k``; ``--gcs serial:DEVICE:BAUD`` puts all boats on one serial port.
-``--duration`` counts simulated seconds. At exit ``--plot DIR`` draws each boat's track,
-speed and heading into ``DIR/boat<sysid>/`` and ``--truth-out FILE`` writes each boat's true
-track (``.npz``, or JSON lines for ``.jsonl``; see :meth:`simulator.fleet.SimFleet.truth_arrays`).
-The run ends with a few lines per boat (mission done, cross-track RMS from its path, frames)
-and the files it wrote, and one line on stderr of why it stopped (Ctrl-C, SIGTERM, the end of
-``--duration``) naming them again: ``oceano sim: stopped by SIGTERM after 42 simulated s; wrote
-...``; the counters as JSON go to ``--summary-out FILE``, or, with ``--json``,
-to stdout as its last line (for scripts).
+``--duration`` counts simulated seconds. Boats that share a ``--mission`` sail copies of it
+``--lane-spacing`` apart (10 m: boat ``k`` moved ``10 k`` m to the left of the first leg, as the
+GCS's ``offset_m`` moves a mission), not one path in a file. At exit ``--plot DIR`` draws each
+boat's track, speed and heading into ``DIR/boat<sysid>/`` and ``--truth-out FILE`` writes each
+boat's true track (``.npz``, or JSON lines for ``.jsonl``; see
+:meth:`simulator.fleet.SimFleet.truth_arrays`). The run ends with a few lines per boat (mission
+done, cross-track RMS from its path, frames) and the files it wrote, and one line on stderr of
+why it stopped (Ctrl-C, SIGTERM, the end of ``--duration``) naming them again: ``oceano sim:
+stopped by SIGTERM after 42 simulated s; wrote ...``; the counters as JSON go to
+``--summary-out FILE``, or, with ``--json``, to stdout as its last line (for scripts).
 
 All times are simulated seconds (the boat's 1 Hz heartbeat, sample rates, airtime at
 ``--baud``, the link plan's cycle and slot, ``--gcs-timeout``), which suits a GCS that runs
@@ -44,6 +46,7 @@ import argparse
 
 COMMAND = "sim"
 HELP = "run N simulated boats (SITL) that talk MAVLink to a ground station"
+LANE_SPACING_M = 10.0  # m between the paths of boats sharing a --mission
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,7 +72,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mission",
         default=None,
         metavar="FILE",
-        help="mission file (TOML/GeoJSON): the boats start it on their own, armed in AUTO",
+        help="mission file (TOML/GeoJSON): the boats start it on their own, armed in AUTO, "
+        "each on its own copy --lane-spacing apart",
+    )
+    parser.add_argument(
+        "--lane-spacing",
+        type=float,
+        default=LANE_SPACING_M,
+        metavar="M",
+        help="with --mission: boat k sails the mission moved k*M m to the left of its first leg "
+        f"(default {LANE_SPACING_M:g}; 0: every boat on the one path, 10 m behind each other)",
     )
     parser.add_argument(
         "--origin",
@@ -334,6 +346,7 @@ def run(args: argparse.Namespace) -> int:
             sign_telemetry=args.sign_telemetry,
             signing_clock=time.time,
             log=not args.no_truth,
+            lane_m=args.lane_spacing,
             **sonar,
         )
         if (

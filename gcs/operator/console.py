@@ -442,25 +442,30 @@ class FleetView:
             _fmt(loss, ".1f"),
             self.mission(view),
             _fmt(seen, ".1f"),
-            (self.owner(view.vessel) or "-")[:10],
+            self.owner(view.vessel) or "-",  # whole: gcs-vm-222 and gcs-vm-223 differ at the end
             self.status(view, now_s),
         )
 
     def render(self, now_s: float) -> str:
         """The fleet as a fixed-width table at wall time ``now_s`` (s), one row per vessel."""
 
+        rows = [self.row(self.vessels[k], now_s) for k in sorted(self.vessels)]
+        # a column is as wide as its widest cell, so no cell is cut (a long GCS name)
+        widths = [max([w] + [len(r[i]) for r in rows]) for i, (_, w) in enumerate(_COLUMNS)]
+
         def line(cells: tuple[str, ...]) -> str:
             out = []
-            for (title, width), cell in zip(_COLUMNS, cells):
+            for (title, _), width, cell in zip(_COLUMNS, widths, cells):
                 out.append(cell.ljust(width) if title in _LEFT else cell.rjust(width))
             return " ".join(out).rstrip()
 
+        n = len(self.vessels)
         lines = [
-            f"oceano fleet {self.fleet!r}: {len(self.vessels)} vessel(s); "
+            f"oceano fleet {self.fleet!r}: {n} vessel{'' if n == 1 else 's'}; "
             "x/y local ENU (m); hdg (compass)° 0 = north, clockwise (payloads: ENU yaw rad)",
             line(tuple(title for title, _ in _COLUMNS)),
         ]
-        lines += [line(self.row(self.vessels[k], now_s)) for k in sorted(self.vessels)]
+        lines += [line(r) for r in rows]
         lines += self.survey_lines()
         hint = self.hint()
         if hint is not None:

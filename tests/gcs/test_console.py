@@ -421,7 +421,7 @@ def test_console_once_of_an_absent_fleet_names_the_fleets_on_the_bus():
         kattegat.close()
         limfjord.close()
     assert out.returncode == 0, out.stderr
-    assert "0 vessel(s)" in out.stdout and HINT in out.stdout.splitlines()
+    assert "0 vessels;" in out.stdout and HINT in out.stdout.splitlines()
 
 
 def test_console_json_of_an_absent_fleet_says_so_on_stderr_after_the_wait(proc_cleanup):
