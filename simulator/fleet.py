@@ -148,6 +148,8 @@ class SimFleet:
             th = self.path.heading_rad[0]
             self.paths = [self.path] + [
                 self._lane_path(mission, self.lane_offset(k, th), sysid_base + k)
+                if lane_m
+                else self.path
                 for k in range(1, n_boats)
             ]
             k = np.arange(n_boats)
@@ -229,8 +231,9 @@ class SimFleet:
             return plan_mission(moved)
         except PlannerError as exc:
             raise SimulatorParameterError(
-                f"boat {sysid}: the mission moved {float(np.hypot(*offset)):.0f} m to the left "
-                f"of its first leg (lane_m) cannot be sailed: {exc}; a smaller lane spacing"
+                f"boat {sysid}: its lane, the mission moved {float(np.hypot(*offset)):.0f} m to "
+                f"the left of its first leg, cannot be sailed ({exc}); a smaller lane spacing "
+                "(lane_m) keeps it on the water"
             ) from None
 
     @property

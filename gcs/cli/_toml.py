@@ -24,7 +24,7 @@ import msgspec
 HEADER = """\
 # gcs.toml: the configuration of `oceano gcs --config gcs.toml` (flags override it).
 # Written by `oceano gcs --print-config`: every key with its value, each table under what it is
-# for; a commented key is unset. Files named here are relative to this file. The keys and their
+# for; a commented key is unset. Relative file names are this file's folder's. The keys and their
 # ranges are gcs/config.py's (GcsConfig); a key that is not one of them is an error.
 """
 

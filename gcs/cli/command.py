@@ -152,8 +152,8 @@ def unanswered(session, config, exc: Exception) -> str:
     where = ", ".join(config.connect)
     if not fleets:
         return (
-            f"no GCS answers for fleet {config.fleet!r}, and no fleet is on the bus at {where} "
-            "(a GCS run with --no-zenoh, or on another --connect?)"
+            f"no GCS answers for fleet {config.fleet!r}, and no GCS or vessel of any fleet is on "
+            f"the bus at {where} (a router without a GCS? a GCS on another --connect?)"
         )
     return (
         f"no GCS answers for fleet {config.fleet!r}; fleets on the bus: "

@@ -201,9 +201,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def build_config(args: argparse.Namespace):
+def build_config(args: argparse.Namespace, absolute: bool = False):
     """The configuration: the flags as an overlay on the ``--config`` document, validated once by
-    :func:`gcs.config.config_from_dict`; an error a flag's value causes names the flag."""
+    :func:`gcs.config.config_from_dict`; an error a flag's value causes names the flag.
+    ``absolute``: every path in it absolute (the file's and the flags'), so that the tree written
+    to a file anywhere (``--print-config``) names the same files."""
     from pathlib import Path
 
     from gcs.config import ConfigError, config_from_dict, read_toml
@@ -211,6 +213,8 @@ def build_config(args: argparse.Namespace):
     doc = read_toml(args.config) if args.config else {}
     source = str(Path(args.config)) if args.config else "<defaults>"
     base = Path(args.config).parent if args.config else None
+    if absolute:
+        base = Path.cwd() if base is None else base.resolve()
     doc, flags = overlay(args, doc, absolute=base is not None)
     try:
         return config_from_dict(doc, source, base=base)
@@ -483,7 +487,7 @@ def print_config(args: argparse.Namespace) -> int:
     from gcs.errors import GcsError
 
     try:
-        cfg = build_config(args)
+        cfg = build_config(args, absolute=True)
     except GcsError as exc:
         print(f"oceano gcs: {exc}", file=sys.stderr)
         return 2

@@ -112,8 +112,15 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
     try:
         lines = _Reader(proc).rest(180.0)
         proc.wait(timeout=30)
+        assert proc.stderr is not None
+        err = proc.stderr.read().splitlines()
     finally:
         _stop(proc)
+    # the one line on stderr: why it stopped, and the files it wrote (the stdout list's)
+    assert err[-1] == (
+        "oceano demo: stopped at the end of --duration 200 simulated s; wrote "
+        + ", ".join(map(str, _written(lines)))
+    ), err
     progress = [line for line in lines if _progress_line(line)]
     assert len(progress) >= 3, lines  # about one per 10 simulated s of the 200
     assert proc.returncode == 1, lines  # the mission takes longer than 200 s: not finished
@@ -155,8 +162,13 @@ def test_ctrl_c_on_the_demo_still_writes_the_summary(tmp_path: Path) -> None:
         proc.send_signal(signal.SIGINT)
         lines = reader.rest(60.0)
         proc.wait(timeout=30)
+        assert proc.stderr is not None
+        err = proc.stderr.read().splitlines()
     finally:
         _stop(proc)
+    assert err[-1].startswith(
+        f"oceano demo: stopped by Ctrl-C (SIGINT); wrote {out / 'summary.json'}"
+    ), err
     assert proc.returncode == 130, lines
     assert any("interrupted" in line for line in lines), lines
     summary = json.loads((out / "summary.json").read_text())

@@ -27,7 +27,13 @@ def test_cli_json_meets_targets() -> None:
     out = _cli("--json")
     assert out.returncode == 0, out.stderr
     enc = json.loads(out.stdout)["encodings"]
-    assert set(enc) == {"standard", "high_latency2", "oceano_sample", "oceano_batch"}
+    assert set(enc) == {
+        "standard",
+        "high_latency2",
+        "oceano_sample",
+        "oceano_batch",
+        "oceano_telemetry",  # the encoding in use, priced by the GCS's link plan
+    }
     assert enc["oceano_sample"]["bytes_per_sample"] <= 32
     assert enc["oceano_batch"]["bytes_per_sample"] <= 14
     assert enc["oceano_batch"]["max_boats"] >= 8

@@ -493,7 +493,10 @@ def test_command_cli_times_out_with_exit_2_when_nobody_serves_commands():
             timeout=WAIT_S,
         )
     assert out.returncode == 2
-    assert "no reply" in out.stderr
+    assert out.stderr.startswith(  # a router and no GCS: said so, with where it asked
+        f"oceano command: no GCS answers for fleet 't', and no GCS or vessel of any fleet is on "
+        f"the bus at {endpoint}"
+    )
 
 
 def test_the_table_names_each_vessels_gcs_and_lists_a_takeover():
