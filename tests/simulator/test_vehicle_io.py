@@ -201,13 +201,19 @@ def test_oceano_sim_two_boats_on_the_limfjord_mission_with_truth_and_plots(tmp_p
     data = np.load(truth)
     assert list(data["sysids"]) == [1, 2]
     path = plan_mission(load_mission(bundled_mission_path()))
+    th = path.heading_rad[0]
     for s in (1, 2):
         t, x, y = data[f"t_s_{s}"], data[f"x_m_{s}"], data[f"y_m_{s}"]
         assert t[-1] >= 79.0
         travelled = np.sum(np.hypot(np.diff(x), np.diff(y)))
         assert 120.0 < travelled < 170.0  # started on its own at about 2 m/s
         late = t > 40.0
-        assert np.max(cross_track_error(x[late], y[late], path.x_m, path.y_m)) < 2.0
+        # boat s on its lane: the mission moved (s - 1) * 10 m left of the first leg
+        dx, dy = (s - 1) * 10.0 * -np.sin(th), (s - 1) * 10.0 * np.cos(th)
+        lane = cross_track_error(x[late], y[late], path.x_m + dx, path.y_m + dy)
+        assert np.max(lane) < 2.0
+        if s == 2:  # and not on boat 1's path
+            assert np.min(cross_track_error(x[late], y[late], path.x_m, path.y_m)) > 7.0
     for s in (1, 2):
         assert sorted(p.name for p in (plots / f"boat{s}").iterdir()) == [
             "heading.png",
