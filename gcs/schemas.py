@@ -18,6 +18,9 @@ its vessel by ``vessel`` (the vessel id in the key, :mod:`gcs.vessel_id`), ``net
 - ``oceano.path/1``: ``path_id``, ``points`` (a count, or a list of points),
   ``x_m``, ``y_m``, ``lat_deg``, ``lon_deg``.
 - ``oceano.link/1``: ``loss`` (fraction 0..1), ``lost``, frame counts, airtime.
+- ``oceano.radio/1`` (``network/<n>/radio``, by :mod:`gcs.core.radio`): one radio's RADIO_STATUS,
+  ``network``, ``radio`` (its name), ``rssi``, ``remrssi``, ``noise``, ``remnoise`` (SiK units)
+  and each as ``*_dbm``, ``rxerrors``, ``fixed``, ``txbuf_pct`` (its buffer free), ``age_s``.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from collections.abc import Mapping
 SCHEMA_STATE = "oceano.state/1"
 SCHEMA_PATH = "oceano.path/1"
 SCHEMA_LINK = "oceano.link/1"
+SCHEMA_RADIO = "oceano.radio/1"
 #: Records of the GCS's ``states_out`` file only (not put on the bus): a standard boat's raw
 #: receiver fix (GPS_RAW_INT) and the position it reported.
 SCHEMA_GNSS = "oceano.gnss/1"
@@ -55,6 +59,7 @@ __all__ = [
     "SCHEMA_GNSS",
     "SCHEMA_LINK",
     "SCHEMA_PATH",
+    "SCHEMA_RADIO",
     "SCHEMA_SAMPLE",
     "SCHEMA_STATE",
     "SCHEMA_SURVEY_BATHYMETRY",

@@ -39,6 +39,7 @@ from .keys import (
     every_vessel,
     fleet_prefix,
     gcs_key,
+    network_key,
     vessels_key,
 )
 from .payloads import decode_reply, encode_json
@@ -333,6 +334,14 @@ class FleetWatch:
         )
         self.session.declare_subscriber(  # fleet surveys (survey/<id>/{plan,lines,coverage})
             f"{fleet_prefix(self.fleet)}/survey/**",
+            lambda s: (
+                put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
+                if s.kind == zenoh.SampleKind.PUT
+                else None
+            ),
+        )
+        self.session.declare_subscriber(  # the radios' own reports (network/<n>/radio)
+            network_key(self.fleet, "*"),
             lambda s: (
                 put(Received("sub", str(s.key_expr), s.payload.to_bytes(), _stamp(s)))
                 if s.kind == zenoh.SampleKind.PUT

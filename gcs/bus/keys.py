@@ -2,7 +2,8 @@
 
 ``oceano/<fleet>/vessel/<vessel id>/<kind>`` carries a vessel's ``state``, ``path`` and
 ``link`` payloads and its ``alive`` liveliness token; ``oceano/<fleet>/command`` takes
-operator commands; ``oceano/<fleet>/survey/**`` a fleet survey. The GCS, the consoles and the
+operator commands; ``oceano/<fleet>/survey/**`` a fleet survey; ``oceano/<fleet>/network/<n>/radio``
+the radios' own reports on network ``n``. The GCS, the consoles and the
 access control all build their keys and key expressions here, and the rule for a fleet name
 (one key chunk, no wildcard or special character) is written once, in :func:`is_fleet_name`.
 Vessel ids are those of :mod:`gcs.vessel_id` (network * 1000 + system id).
@@ -79,6 +80,30 @@ def vessels_key(fleet: str) -> str:
 def data_keys(fleet: str) -> tuple[str, str]:
     """``vessel/**`` and ``survey/**`` of a fleet: what the GCS puts and readers may get."""
     return vessels_key(fleet), f"{fleet_prefix(fleet)}/survey/**"
+
+
+#: What the GCS puts per network: ``network/<n>/radio``, its radios' RADIO_STATUS.
+NETWORK_KINDS: tuple[str, ...] = ("radio",)
+
+
+def network_key(fleet: str, network: int | str, kind: str = "radio") -> str:
+    """``oceano/<fleet>/network/<n>/<kind>`` (``network`` may be ``*``: every network)."""
+    if kind not in NETWORK_KINDS:
+        raise BusKeyError(f"network kind={kind!r}: must be one of {NETWORK_KINDS}")
+    if network != "*" and not (isinstance(network, int) and 0 <= network <= vessel_id.MAX_NETWORK):
+        raise BusKeyError(f"network={network!r}: must be 0..{vessel_id.MAX_NETWORK} or '*'")
+    return f"{fleet_prefix(fleet)}/network/{network}/{kind}"
+
+
+def parse_network_key(key: str) -> tuple[str, int, str] | None:
+    """Split ``oceano/<fleet>/network/<n>/<kind>`` into ``(fleet, n, kind)``; None for any other
+    key."""
+    parts = str(key).split("/")
+    if len(parts) != 5 or parts[0] != KEY_ROOT or parts[2] != "network":
+        return None
+    if not parts[3].isdigit() or parts[4] not in NETWORK_KINDS:
+        return None
+    return parts[1], int(parts[3]), parts[4]
 
 
 #: What a fleet survey puts under ``oceano/<fleet>/survey/<id>/``.

@@ -54,6 +54,7 @@ class BusStats:
     puts_path: int = 0
     puts_link: int = 0
     puts_survey: int = 0
+    puts_radio: int = 0
     path_unchanged: int = 0
     nonfinite_replaced: int = 0
     queries_answered: int = 0
@@ -312,6 +313,25 @@ class FleetBus:
             raise BusError(f"put on {key}: {exc}") from exc
         with self._lock:
             self._counts["puts_survey"] += 1
+
+    def put_radio(self, network: int, payload: Mapping[str, Any]) -> None:
+        """Put a radio's report (``oceano.radio/1``) on ``network/<n>/radio``."""
+        from .keys import network_key
+
+        session = self._require_open()
+        key = network_key(self.fleet, network)
+        data, _ = encode_payload("radio", payload)
+        try:
+            session.put(
+                key,
+                data,
+                encoding=zenoh.Encoding.APPLICATION_JSON,
+                congestion_control=zenoh.CongestionControl.DROP,
+            )
+        except Exception as exc:
+            raise BusError(f"put on {key}: {exc}") from exc
+        with self._lock:
+            self._counts["puts_radio"] += 1
 
     def _slot(self, session: zenoh.Session, kind: str, vessel: int) -> _Slot:
         key = self.key(vessel, kind)

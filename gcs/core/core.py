@@ -58,6 +58,7 @@ from .linkplan import ChannelPlan
 from .mission import MissionUplink, mission_type
 from .model import Action, Alive, CoreConfig, Drive, Forget, Notice, Publish, Send, Vessel
 from .payloads import Payloads
+from .radio import RADIO_STATUS_ID, RadioHealth
 from .records import ChannelRecord, VesselRecord
 from .registry import (
     Registry,
@@ -160,7 +161,10 @@ class GcsCore:
             "not_in_roster": 0,
             "reserved_sysid": 0,
         }
-        self.transmitter = GcsTransmitter(self.registry, self.keys, config.timing, self.stats)
+        self.radios = RadioHealth()  # RADIO_STATUS: the radios' reports, the uplink's gate
+        self.transmitter = GcsTransmitter(
+            self.registry, self.keys, config.timing, self.stats, self.radios
+        )
         #: Reads the files commands name: trusted until a shell serving operators binds it
         #: (gcs.service.shell).
         self.files: FileAccess = TRUSTED
@@ -385,6 +389,11 @@ class GcsCore:
     ) -> None:
         msg = f.message
         msgid = f.msgid
+        if msgid == RADIO_STATUS_ID:  # a radio's own report: never a vessel
+            net = self._link_network.get(link, 0)
+            report = self.radios.report(net, link, f.sysid, f.compid, msg, now_s)
+            actions.append(Publish("radio", net, report))  # (vid: the network's number)
+            return
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mav.MAV_TYPE_GCS and f.sysid != 0:
             return  # another GCS on the channel
         vid = self._admit(link, f)
@@ -862,6 +871,7 @@ class GcsCore:
             "links": parsers,
             "keys": self.keys.summary(self.vessels),
             "lost_after_s": self.registry.lost_after_s,
+            "radios": self.radios.status(now_s),
         }
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict[str, Any]:

@@ -9,6 +9,10 @@ vessel that does not yet keep to its slot gets only its setup, so the contended 
 as little as possible. The slot is checked before a frame is encoded, so an unsent frame never
 takes a sequence number.
 
+A network whose radio reports its buffer (RADIO_STATUS, :mod:`gcs.core.radio`) has its uplink
+gated by it: the ``flow`` collaborator says how many of the slot's bytes may go this cycle (the
+beacon always goes), and is told what each cycle wrote.
+
 On a plan with a depth slot the beacon also names the vessel whose turn in it this cycle is
 (:meth:`gcs.core.channel.Channel.depth_turn`: round robin over the vessels that hold the plan in
 force and are not lost); a cycle whose turn is nobody's is the GCS's, and its uplink runs on into
@@ -18,6 +22,7 @@ the depth slot (its bytes are added to the uplink budget).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import dialect as mav
 from dialect import messages as dm
@@ -49,6 +54,14 @@ FOR_MANY_BYTES = (
 DEPTH_SLOT_FIELD_BYTES = 2
 
 
+class UplinkGate(Protocol):
+    """What the transmitter asks of a flow control (:class:`gcs.core.radio.RadioHealth`)."""
+
+    def allowance(self, network: int, budget: int, now_s: float) -> int: ...
+
+    def wrote(self, network: int, nbytes: int) -> None: ...
+
+
 @dataclass(frozen=True)
 class JoinSettings:
     """The join window's minislot (s) and how often it is offered while nobody joins (cycles)."""
@@ -61,9 +74,15 @@ class GcsTransmitter:
     """Builds each cycle's frames for one GCS; its collaborators are given, never reached for."""
 
     def __init__(
-        self, registry: Registry, keys: FleetKeys, timing: UplinkTiming, stats: dict[str, int]
+        self,
+        registry: Registry,
+        keys: FleetKeys,
+        timing: UplinkTiming,
+        stats: dict[str, int],
+        flow: UplinkGate | None = None,
     ) -> None:
         self.registry = registry
+        self.flow = flow
         self.keys = keys
         self.timing = timing
         self.stats = stats  # the core's counters: beacons, uplink bytes and frames, failures
@@ -104,6 +123,14 @@ class GcsTransmitter:
     ) -> list[Action]:
         """The beacon, the join window and the uplink of one cycle of ``ch``; ``vessels``: its
         oceano vessels heard."""
+        actions = self._cycle(now_s, ch, vessels, join)
+        if self.flow is not None:
+            self.flow.wrote(ch.network, sum(len(a.data) for a in actions if isinstance(a, Send)))
+        return actions
+
+    def _cycle(
+        self, now_s: float, ch: Channel, vessels: list[Vessel], join: JoinSettings
+    ) -> list[Action]:
         if ch.network in self.fenced:
             self.stats["cycles_fenced"] = self.stats.get("cycles_fenced", 0) + 1
             return []
@@ -130,6 +157,8 @@ class GcsTransmitter:
             else:  # nobody's: the uplink runs on into the depth slot (and its guard)
                 budget += int((plan.depth_slot_len_s + plan.guard_s) * plan.bytes_per_s + 1e-6)
                 self.stats["depth_turns_uplink"] = self.stats.get("depth_turns_uplink", 0) + 1
+        if self.flow is not None:  # what the radio's buffer can take (the beacon goes anyway)
+            budget = self.flow.allowance(ch.network, budget, now_s)
         heartbeat = mav.MAVLink_heartbeat_message(
             mav.MAV_TYPE_GCS,
             mav.MAV_AUTOPILOT_INVALID,
@@ -335,4 +364,4 @@ class GcsTransmitter:
         return None, []
 
 
-__all__ = ["MIN_FRAME_BYTES", "GcsTransmitter"]
+__all__ = ["MIN_FRAME_BYTES", "GcsTransmitter", "UplinkGate"]

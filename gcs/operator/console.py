@@ -46,6 +46,7 @@ from gcs.bus.keys import (
     check_fleet,
     parse_claim_key,
     parse_gcs_alive_key,
+    parse_network_key,
     parse_survey_key,
     parse_vessel_key,
 )
@@ -54,7 +55,7 @@ from gcs.operator.depth import (
     check_bathymetry,
     parse_grid_key,
 )
-from gcs.schemas import SCHEMAS, SURVEY_SCHEMAS
+from gcs.schemas import SCHEMA_RADIO, SCHEMAS, SURVEY_SCHEMAS
 from gcs.vessel_id import network_of
 
 _COLUMNS = (
@@ -180,6 +181,8 @@ class FleetView:
         self.last_owner: dict[int, Claim] = {}
         #: What happened among the GCS processes, newest last (takeovers, a GCS gone).
         self.gcs_events: list[str] = []
+        #: Each radio's latest report (``network/<n>/radio``), by (network, radio name).
+        self.radios: dict[tuple[int, str], dict] = {}
 
     def _vessel(self, vid: int) -> WatchedVessel:
         view = self.vessels.get(vid)
@@ -197,6 +200,15 @@ class FleetView:
         survey = parse_fleet_survey_key(key)
         if survey is not None and survey[0] == self.fleet:
             return self._apply_survey(survey[1], survey[2], payload)
+        net = parse_network_key(key)
+        if net is not None and net[0] == self.fleet:
+            if not isinstance(payload, dict) or payload.get("schema") != SCHEMA_RADIO:
+                schema = payload.get("schema") if isinstance(payload, dict) else None
+                self.ignored[f"schema:{schema}"] += 1
+                return False
+            self.radios[(net[1], str(payload.get("radio")))] = payload
+            self.applied += 1
+            return True
         tile = parse_grid_key(key)
         if tile is not None and tile[0] == self.fleet:
             # The live grid's tiles are the web console's (gcs.operator.web.feed, which keeps them);
@@ -462,6 +474,7 @@ class FleetView:
         ]
         lines += [line(self.row(self.vessels[k], now_s)) for k in sorted(self.vessels)]
         lines += self.survey_lines()
+        lines += [radio_line(n, name, p) for (n, name), p in sorted(self.radios.items())]
         hint = self.hint()
         if hint is not None:
             lines.append(hint)
@@ -470,6 +483,17 @@ class FleetView:
             parts = ", ".join(f"{reason} {n}" for reason, n in sorted(self.ignored.items()))
             lines.append(f"ignored: {parts}")
         return "\n".join(lines)
+
+
+def radio_line(network: int, name: str, p: dict) -> str:
+    """``radio net 0 link0/51.68: rssi -71.2 dBm, remote -70.2 dBm, noise -115.4/-115.9 dBm,
+    txbuf 97 % free, 0 rx errors, 0 fixed`` of a radio's report."""
+    dbm = [_fmt(_num(p, f"{k}_dbm"), ".1f") for k in ("rssi", "remrssi", "noise", "remnoise")]
+    count = [_fmt(_num(p, k), ".0f") for k in ("txbuf_pct", "rxerrors", "fixed")]
+    return (
+        f"radio net {network} {name}: rssi {dbm[0]} dBm, remote {dbm[1]} dBm, noise "
+        f"{dbm[2]}/{dbm[3]} dBm, txbuf {count[0]} % free, {count[1]} rx errors, {count[2]} fixed"
+    )
 
 
 @dataclass

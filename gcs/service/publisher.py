@@ -39,6 +39,9 @@ class FleetPublisher:
         if self.bus is None or self.listening():
             return
         try:
+            if a.what == "radio":  # a radio's report: ``vid`` is its network (gcs.core.radio)
+                self.bus.put_radio(a.vid, a.payload)
+                return
             self.bus.put(a.vid, a.what, a.payload)
         except Exception as exc:  # a bus failure never stops fusion
             self.stats.publish_errors += 1

@@ -726,6 +726,8 @@ class SikLink:
 __all__ = [
     "AIR_RATES_KBPS",
     "MAX_PACKET_LENGTH",
+    "MSG_ID_HEARTBEAT",
+    "MSG_ID_RADIO_STATUS",
     "RADIO_COMPID",
     "RADIO_SYSID",
     "SERIAL_BUFFER_BYTES",

@@ -62,6 +62,7 @@ from dialect.units import e7_to_deg
 from planner import GeoOrigin
 from simulator.errors import SimulatorParameterError
 from simulator.guidance import PathFollower
+from simulator.radio.sik import MSG_ID_RADIO_STATUS
 from simulator.sensors import SensorReading
 from simulator.vehicle.commands import COMMAND_MESSAGES, Commands, Parameters
 from simulator.vehicle.config import VehicleConfig
@@ -546,6 +547,8 @@ class VehicleCore:
                 self.follower.gcs_heartbeat(now_s)
             if ev.sysid == self._config.gcs_sysid:
                 self.schedule.beacon(now_s, m.custom_mode if m.type == mav.MAV_TYPE_GCS else 0)
+        elif msgid == MSG_ID_RADIO_STATUS:  # its radio's buffer: the streams slow or speed up
+            self.telemetry.radio_status(m.txbuf)
         elif msgid in COMMAND_MESSAGES:
             self.commands.handle(ev, now_s)
         elif (

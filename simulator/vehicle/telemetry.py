@@ -11,6 +11,11 @@ origin report until the GCS sets one, progress once per cycle under a link plan)
 to the :class:`~simulator.vehicle.transmitter.Transmitter`, keyed so that a newer value
 replaces a queued older one. With telemetry frames the status they carry replaces the
 HEARTBEAT, the PATH_ACK progress report and the answer to an accepted window under a link plan.
+
+A radio that reports its buffer (a SiK radio's RADIO_STATUS after the boat's HEARTBEATs) slows
+the streams as ArduPilot's ``GCS_MAVLINK::handle_radio_status`` does: :func:`stream_slowdown_ms`
+adds to every stream's interval while the radio's buffer is filling and takes it back as it
+empties (:meth:`TelemetryStreams.radio_status`); the HEARTBEAT keeps its 1 Hz.
 """
 
 from __future__ import annotations
@@ -71,6 +76,28 @@ ARDUPILOT_INTERVALS_S = {
     mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 }
+#: ArduPilot's flow control: below these ``txbuf`` (% free) the streams slow, above them they speed
+#: up again, by these steps (ms), and the slowdown grows only while under its bound (ms).
+SLOW_A_LOT_PCT, SLOW_PCT, FAST_PCT, FAST_A_LOT_PCT = 20, 50, 90, 95
+SLOW_A_LOT_MS, SLOW_MS, FAST_MS, FAST_A_LOT_MS = 60, 20, 20, 40
+MAX_SLOWDOWN_MS, FAST_A_LOT_ABOVE_MS = 2000, 200
+
+
+def stream_slowdown_ms(slowdown_ms: int, txbuf_pct: int) -> int:
+    """The streams' slowdown (ms added to every interval) after a RADIO_STATUS of ``txbuf_pct``
+    free: ArduPilot's rule, < 20 %: +60 ms, < 50 %: +20 ms (while below 2 000 ms), > 95 %: −40 ms
+    (while above 200 ms), > 90 %: −20 ms (down to 0)."""
+    if txbuf_pct < SLOW_A_LOT_PCT and slowdown_ms < MAX_SLOWDOWN_MS:
+        return slowdown_ms + SLOW_A_LOT_MS
+    if txbuf_pct < SLOW_PCT and slowdown_ms < MAX_SLOWDOWN_MS:
+        return slowdown_ms + SLOW_MS
+    if txbuf_pct > FAST_A_LOT_PCT and slowdown_ms > FAST_A_LOT_ABOVE_MS:
+        return slowdown_ms - FAST_A_LOT_MS
+    if txbuf_pct > FAST_PCT and slowdown_ms > 0:
+        return max(0, slowdown_ms - FAST_MS)
+    return slowdown_ms
+
+
 #: Messages MAV_CMD_REQUEST_MESSAGE can ask for (besides the streams).
 REQUESTABLE = frozenset(STANDARD_STREAMS) | {
     mav.MAVLINK_MSG_ID_HEARTBEAT,
@@ -168,6 +195,9 @@ class TelemetryStreams:
         self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
         self._next_due: dict[object, float] = {}
         self._last_progress_cycle: float | None = None
+        #: ArduPilot's ``stream_slowdown_ms`` (:func:`stream_slowdown_ms`), simulated ms.
+        self.slowdown_ms = 0
+        self.radio_reports = 0
         #: ``time_boot_ms`` at ``boot_s`` (ms): an autopilot that had run this long before the
         #: simulation began (2**32 - 10_000: 10 s before its clock wraps, 49.7 days after it
         #: booted).
@@ -280,6 +310,11 @@ class TelemetryStreams:
             return 0.0
         return self.config.std_interval_s
 
+    def radio_status(self, txbuf_pct: int) -> None:
+        """A RADIO_STATUS from the boat's radio: its buffer ``txbuf_pct`` % free."""
+        self.radio_reports += 1
+        self.slowdown_ms = stream_slowdown_ms(self.slowdown_ms, int(txbuf_pct))
+
     def set_interval(self, msgid: int, interval_us: float) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL: < 0 off, 0 back to the default; returns the MAV_RESULT."""
         if msgid == mav.MAVLINK_MSG_ID_HEARTBEAT:
@@ -332,8 +367,10 @@ class TelemetryStreams:
             tx.queue(self.heartbeat(), key="heartbeat")
         if quiet:
             return
+        slowdown_s = self.slowdown_ms / 1000.0
         for msgid in STANDARD_STREAMS:
-            if self._due(msgid, now_s, self.stream_interval_s(msgid)):
+            interval = self.stream_interval_s(msgid)
+            if self._due(msgid, now_s, interval + slowdown_s if interval > 0 else 0.0):
                 tx.queue(self.message(msgid, now_s), key=msgid)
         if cfg.standard_only:
             return
