@@ -10,7 +10,15 @@ For each profile and fleet size it prints the samples delivered, the sample age 
 minus the sample's time, s), the SiK buffer's high-water mark and overflow, and the largest fleet
 held (≥ 99 % of samples, age p99 ≤ 2 s), next to the transparent channel in the same run.
 
+``--gcs-view`` runs the GCS itself instead (its sans-IO core, three SITL boats with missions, a SiK
+pair between them, :mod:`gcs.sitl.harness`): what the GCS hears of its radio (RADIO_STATUS
+reports, rssi, the lowest txbuf), the radio's buffer high-water mark and overflow on the GCS's
+side, and the sub-waypoints the boats reached, with the uplink gated on txbuf
+(:mod:`gcs.core.radio`) and without, on the default radio and on one slower than the link plan
+assumes.
+
     python benchmarks/radios.py [--seconds 60] [--max-boats 16]
+    python benchmarks/radios.py --gcs-view [--seconds 60]
 """
 
 from __future__ import annotations
@@ -136,11 +144,64 @@ def run(
     }
 
 
+def gcs_view(air_kbps: int, duty_pct: int, gated: bool, seconds: float) -> dict[str, Any]:
+    """The GCS core and three SITL boats (missions assigned after 20 s) over a SiK pair."""
+    from gcs.core import CoreConfig, GcsCore
+    from gcs.sitl.harness import Harness
+    from planner import bundled_mission_path, load_mission
+    from simulator.fleet import SimFleet
+    from simulator.radio.sik import SikLink
+
+    mission = load_mission(bundled_mission_path())
+    core = GcsCore(CoreConfig(origin=mission.origin))
+    if not gated:
+        core.transmitter.flow = None
+    radio = SikLink(SikParams(air_rate_kbps=air_kbps, duty_cycle_pct=duty_pct), seed=1)
+    h = Harness(core, SimFleet(3, mission.origin, seed=1), radio, keep_states=False)
+    h.run(20.0)
+    for s in (1, 2, 3):
+        request = {"verb": "assign", "sysid": s, "mission": str(bundled_mission_path())}
+        core.command(request | {"offset_m": [0, 8 * (s - 1)], "start": True}, h.t_s)
+    h.run(seconds)
+    gcs_radio = radio.stats.as_dict()["per_radio"]["gcs"]
+    heard = core.status(h.t_s)["radios"].get("0", {"radios": []})["radios"]
+    return {
+        "vessels": sorted(core.vessels),
+        "reports": sum(r["reports"] for r in heard),
+        "rssi_dbm": heard[0]["rssi_dbm"] if heard else None,
+        "min_txbuf": heard[0]["min_txbuf_pct"] if heard else None,
+        "high_water": gcs_radio["high_water_bytes"],
+        "overflow": gcs_radio["overflow_bytes"],
+        "uplink_bytes": core.stats["uplink_bytes"],
+        "reached": sum(v.path.current_index for v in core.vessels.values() if v.path),
+    }
+
+
+def main_gcs_view(seconds: float) -> None:
+    print(f"== the GCS's view: 3 SITL boats, missions, {seconds:.0f} s after 20 s of joining ==")
+    print(
+        f"{'radio':<22}{'uplink':<9}{'reports':>8}{'rssi dBm':>10}{'min txbuf':>10}"
+        f"{'high water':>12}{'overflow':>10}{'uplink B':>10}{'reached':>9}  vessels"
+    )
+    for name, kbps, duty in (("sik 64 kbps", 64, 100), ("sik 16 kbps, 5 % duty", 16, 5)):
+        for gated in (True, False):
+            r = gcs_view(kbps, duty, gated, seconds)
+            print(
+                f"{name:<22}{'gated' if gated else 'blind':<9}{r['reports']:>8}"
+                f"{r['rssi_dbm']:>10}{r['min_txbuf']:>9} %{r['high_water']:>10} B"
+                f"{r['overflow']:>8} B{r['uplink_bytes']:>10}{r['reached']:>9}  {r['vessels']}"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--max-boats", type=int, default=16)
+    ap.add_argument("--gcs-view", action="store_true", help="the GCS core and SITL boats over SiK")
     args = ap.parse_args()
+    if args.gcs_view:
+        main_gcs_view(args.seconds)
+        return
     cases = [
         ("transparent", "transparent", 16),
         ("sik 8 kbps", "sik", 8),

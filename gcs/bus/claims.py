@@ -103,6 +103,7 @@ def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Cl
         }
     vessels: dict[int, dict] = {}
     plans: dict[str, dict] = {}
+    radios: dict[str, dict] = {}  # the radios' reports (gcs.core.radio)
     stats: dict[str, float] = {}
     refused: dict[str, float] = {}
     per_gcs: dict[str, dict] = {}
@@ -116,16 +117,18 @@ def merge_replies(verb: str, replies: Mapping[str, dict], owned: Mapping[int, Cl
             if owner is not None and owner.name != name:
                 continue  # a standby's (or a stale) view of a vessel another GCS owns
             vessels.setdefault(v["vessel"], {**v, "gcs": name})
-        for net, p in (r.get("plans") or {}).items():
-            owner = owned.get(int(net)) if str(net).isdigit() else None
-            if owner is None or owner.name == name:
-                plans.setdefault(str(net), p)
+        for part, merged in (("plans", plans), ("radios", radios)):  # by network, its owner's
+            for net, p in (r.get(part) or {}).items():
+                owner = owned.get(int(net)) if str(net).isdigit() else None
+                if owner is None or owner.name == name:
+                    merged.setdefault(str(net), p)
         _add(stats, r.get("stats"))
         _add(refused, r.get("refused"))
     result = {
         "vessels": [vessels[k] for k in sorted(vessels)],
         "plans": dict(sorted(plans.items())),
         "plan": plans.get("0"),
+        "radios": dict(sorted(radios.items())),
         "stats": stats,
         "refused": refused,
         "gcs": per_gcs,

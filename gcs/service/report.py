@@ -71,6 +71,7 @@ class ServiceReport:
             "mesh": self.mesh.role.describe() if self.mesh is not None else None,
             "vessels": [self.core.vessel_status(v, now) for v in self.core.vessels.values()],
             "link_plans": {str(n): plan_summary(p) for n, p in self.core.plans.items()},
+            "radios": self.core.radios.status(now),  # RADIO_STATUS (gcs.core.radio)
             "mavlink_out": self.mavlink_out.status(),
         }
 

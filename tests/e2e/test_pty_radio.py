@@ -138,9 +138,9 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         assert report["tx_requests"] > 0 and report["api_bad"] == 0
         assert report["tx_status_ok"] + report["tx_status_failed"] == report["tx_requests"]
         assert report["rx_packets"] > 0
-    # The radio is no vessel of the states (the GCS's core still logs "vessel 51 found" and gives
-    # it a plan slot: RADIO_STATUS handling in the core is the next part of issue 27).
+    # The radio is no vessel: not in the states, never found (gcs.core.radio takes its reports).
     assert {s["vessel"] for s in read_states(states)} == set(BOATS)
+    assert "vessel 51" not in log["gcs"].read_text()
 
 
 def test_the_relay_on_two_ptys_carries_bytes_and_the_sik_radio_answers_heartbeats(

@@ -8,6 +8,7 @@ import json
 import pytest
 
 import dialect as mav
+from gcs.bus.claims import Claim, merge_replies
 from gcs.bus.errors import BusKeyError
 from gcs.bus.keys import network_key, parse_network_key
 from gcs.bus.payloads import encode_payload
@@ -77,3 +78,17 @@ def test_the_console_shows_a_line_per_radio() -> None:
         "radio net 2 link0/51.68: rssi -71.2 dBm, remote -70.2 dBm, noise -115.4/-115.9 dBm, "
         "txbuf 97 % free, 3 rx errors, 1 fixed"
     ]
+
+
+def test_the_fleet_wide_status_keeps_each_networks_radios_from_its_owner() -> None:
+    owned = {0: Claim(0, 1, "alpha"), 1: Claim(1, 1, "bravo")}
+    radio = {"radios": [{"radio": "link0/51.68", "txbuf_pct": 97}]}
+    replies = {
+        "alpha": {"ok": True, "result": {"vessels": [], "radios": {"0": radio}}},
+        "bravo": {
+            "ok": True,
+            "result": {"vessels": [], "radios": {"1": {"radios": []}, "0": {"radios": []}}},
+        },
+    }
+    r = merge_replies("status", replies, owned)["result"]
+    assert r["radios"] == {"0": radio, "1": {"radios": []}}  # bravo's view of 0 is not its own
