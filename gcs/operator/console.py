@@ -206,8 +206,8 @@ class FleetView:
                 schema = payload.get("schema") if isinstance(payload, dict) else None
                 self.ignored[f"schema:{schema}"] += 1
                 return False
+            # (not counted in ``applied``: the web feed reads that as a vessel's or survey's put)
             self.radios[(net[1], str(payload.get("radio")))] = payload
-            self.applied += 1
             return True
         tile = parse_grid_key(key)
         if tile is not None and tile[0] == self.fleet:

@@ -92,3 +92,15 @@ def test_the_fleet_wide_status_keeps_each_networks_radios_from_its_owner() -> No
     }
     r = merge_replies("status", replies, owned)["result"]
     assert r["radios"] == {"0": radio, "1": {"radios": []}}  # bravo's view of 0 is not its own
+
+
+def test_the_web_feed_passes_a_radio_report_by() -> None:
+    """The web console's feed (its own messages are of vessels and surveys) takes the radio's put
+    without failing, and its table keeps the radio's line."""
+    from gcs.bus.client import Received
+    from gcs.operator.web.feed import WebFeed
+
+    feed = WebFeed("limfjord")
+    data = json.dumps(_payload()).encode()
+    feed.handle(Received("sub", network_key("limfjord", 2), data, 1), 0.0)
+    assert list(feed.view.radios) == [(2, "link0/51.68")]
