@@ -28,6 +28,7 @@ from dialect.signing import SignatureVerifier, fingerprint
 from dialect.stream import Encoder
 
 from ..vessel_id import network_of, sysid_of
+from .radio import RADIO_STATUS_ID
 
 
 class FleetKeys:
@@ -136,8 +137,15 @@ class FleetKeys:
         keys = self.key_map(network)
         if not any(keys.values()):
             return None
+        # A telemetry radio's own RADIO_STATUS is never signed (the radio holds no key), so it is
+        # let through unsigned as ArduPilot does; what it can move is bounded: the radio's line in
+        # status and the uplink gate (gcs.core.radio), which never holds the beacon back.
         v = SignatureVerifier(
-            keys, accept_unsigned=accept_unsigned, clock=self.wall, max_lead_s=self.max_lead_s
+            keys,
+            accept_unsigned=accept_unsigned,
+            allow_unsigned_msgids=(RADIO_STATUS_ID,),
+            clock=self.wall,
+            max_lead_s=self.max_lead_s,
         )
         self._verifiers.setdefault(network, []).append(v)
         return v

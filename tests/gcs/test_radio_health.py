@@ -183,3 +183,14 @@ def test_the_uplink_writes_no_more_than_the_radio_said_it_could_take() -> None:
         assert sent <= room + 21  # the beacon goes on top
     assert core.radios.flows[0].share == MIN_SHARE
     assert max(written[3:]) <= math.ceil(budget * MIN_SHARE) + 21
+
+
+def test_a_signed_fleet_hears_its_radio_unsigned_and_nothing_else_unsigned() -> None:
+    # The radio holds no key: its RADIO_STATUS passes a signed fleet's verifier unsigned (as in
+    # ArduPilot), while an unsigned sample batch from a vessel is still refused.
+    core = GcsCore(CoreConfig(), signing_key=bytes(range(32)))
+    core.receive("radio", "pty", _status(88), 1.0)
+    (radio,) = core.status(1.5)["radios"]["0"]["radios"]
+    assert (radio["sysid"], radio["txbuf_pct"]) == (51, 88)
+    core.receive("radio", "pty", Encoder(1, 1).encode(_batch()), 2.0)
+    assert core.vessels == {} and core.stats["frames"] == 0
