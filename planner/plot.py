@@ -25,6 +25,11 @@ _KEY_POINT_MEANING = {
 }
 
 
+def _first(geofence: Any) -> Any:
+    """The first polygon of a (multi)polygon: the one whose edge gets the legend's label."""
+    return next(iter(getattr(geofence, "geoms", [geofence])))
+
+
 def plot_path(path: PlannedPath, file: str | Path, geofence: Any = None, title: str = "") -> None:
     """Render ``path`` (and optional local-frame shapely ``geofence``) to an image file."""
     import matplotlib
@@ -55,6 +60,16 @@ def plot_path(path: PlannedPath, file: str | Path, geofence: Any = None, title: 
                 for hole in g.interiors:
                     hx, hy = hole.xy
                     ax.fill(hx, hy, color="white", zorder=0)
+                for k, ring in enumerate([g.exterior, *g.interiors]):  # the edge the path keeps off
+                    ax.plot(
+                        *ring.xy,
+                        color="#5a3d1e",
+                        lw=1.3,
+                        zorder=1,
+                        label="geofence edge"
+                        if ax is ax_map and k == 0 and g is _first(geofence)
+                        else None,
+                    )
         ax.plot(legs[:, 0], legs[:, 1], "--", color="0.5", lw=0.8, label="legs")
         ax.plot(wp[:, 0], wp[:, 1], "ks", ms=4, label="waypoints")
         ax.plot(path.x_m, path.y_m, "-", color="C0", lw=1.4, label="planned path")
@@ -70,8 +85,17 @@ def plot_path(path: PlannedPath, file: str | Path, geofence: Any = None, title: 
         ax_map.plot([], [], "o", color="C1", ms=3.5, label="turn key points A-E (see detail)")
     if any(t.speed_lowered for t in turns):
         ax_map.plot([], [], "o", color="C3", ms=3.5, label="key points (lowered speed)")
-    # Tight to the path: the geofence is context, not the subject.
-    pad = 0.06 * max(np.ptp(path.x_m), np.ptp(path.y_m), 10.0)
+    # Tight to the path: the geofence is context, not the subject; but its nearest edge is in
+    # view (when no farther than the path's extent), so the margin the path keeps shows.
+    extent = max(np.ptp(path.x_m), np.ptp(path.y_m), 10.0)
+    pad = 0.06 * extent
+    if geofence is not None:
+        import shapely
+
+        gap = float(
+            shapely.LineString(np.column_stack([path.x_m, path.y_m])).distance(geofence.boundary)
+        )
+        pad = min(max(pad, gap + pad), extent)
     ax_map.set_xlim(path.x_m.min() - pad, path.x_m.max() + pad)
     ax_map.set_ylim(path.y_m.min() - pad, path.y_m.max() + pad)
     ax_map.legend(loc="best", fontsize=8, framealpha=0.9)

@@ -15,11 +15,11 @@ from .analysis import (
 )
 from .config import DemoConfig
 from .plots import plot_demo
+from .procs import Processes
 from .run import (
     BoatProgress,
     DemoError,
     DemoProgress,
-    Processes,
     StopRequest,
     boat_offset,
     free_tcp_port,

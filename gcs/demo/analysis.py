@@ -153,9 +153,50 @@ def _rmse(err: np.ndarray) -> float:
     return float(np.sqrt(np.mean(err**2))) if err.size else math.nan
 
 
+def within_truth(track: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> dict:
+    """The points of ``track`` inside the truth's time span: a boat stopped early (the survey
+    demo's dropped boat) has no truth after its stop, where the GCS may still predict it."""
+    t = np.asarray(track["t_s"], float)
+    tt = np.asarray(truth["t_s"], float)
+    if not tt.size:
+        return {k: v[:0] for k, v in track.items() if isinstance(v, np.ndarray)}
+    keep = (t >= tt[0]) & (t <= tt[-1])
+    if keep.all():
+        return track
+    return {
+        k: (v[keep] if isinstance(v, np.ndarray) and v.shape[:1] == t.shape else v)
+        for k, v in track.items()
+    }
+
+
+def frame_loss(tlog: Path, sysids: set[int]) -> dict[int, float]:
+    """Per boat (of ``sysids``), the share of its frames the GCS missed by sequence number, from
+    the tlog of what the GCS received: what the GCS's link payload calls ``loss`` (the console's
+    ``loss_%``), every cause together."""
+    from dialect.stream import Frame, FrameParser
+    from gcs.records.tlog import read_tlog
+
+    last: dict[tuple[int, int], int] = {}
+    got: dict[int, int] = {}
+    missed: dict[int, int] = {}
+    parser = FrameParser(datagram=True)
+    for _, raw in read_tlog(tlog):
+        for ev in parser.feed(raw):
+            if not isinstance(ev, Frame) or ev.sysid not in sysids:
+                continue
+            key = (ev.sysid, ev.compid)
+            gap = (ev.seq - last[key] - 1) % 256 if key in last else 0
+            if key in last and ev.seq == last[key]:
+                continue  # a duplicate
+            last[key] = ev.seq
+            got[ev.sysid] = got.get(ev.sysid, 0) + 1
+            missed[ev.sysid] = missed.get(ev.sysid, 0) + gap
+    return {s: missed[s] / (got[s] + missed[s]) for s in got if got[s] + missed[s]}
+
+
 def position_error_m(track: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> np.ndarray:
     """Distance (m) of each point of ``track`` (``t_s``, ``x_m``, ``y_m``) from the truth at its
-    time."""
+    time (points outside the truth's time span: see :func:`within_truth`)."""
     tx = np.interp(track["t_s"], truth["t_s"], truth["x_m"])
     ty = np.interp(track["t_s"], truth["t_s"], truth["y_m"])
     return np.hypot(track["x_m"] - tx, track["y_m"] - ty)
@@ -338,7 +379,8 @@ def summarise(
 ) -> dict:
     """The summary of a run in ``cfg.out``.
 
-    ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``, ``terminated``);
+    ``ended`` says how the run ended (``finished``, ``time``, ``interrupted``, ``terminated``;
+    a survey that nothing a boat can reach is left of, but not complete: ``settled``);
     ``simulated_s`` is the simulated time the boats actually ran (the longest true track),
     ``duration_s`` the limit.
     """
@@ -377,6 +419,8 @@ def summarise(
             }
         except (json.JSONDecodeError, KeyError):
             pass
+    tlog = cfg.out / "gcs.tlog"
+    seq_loss = frame_loss(tlog, set(cfg.sysids[: cfg.boats])) if tlog.exists() else {}
     for sysid in cfg.sysids:
         b: dict = {
             "finished": bool(finished.get(sysid, False)),
@@ -400,12 +444,14 @@ def summarise(
             mission = s["last"].get("mission", {})
             b["mission_progress"] = mission.get("progress")
             b["states"] = int(len(s["t_s"]))
+        if sysid in seq_loss:
+            b["gcs_loss"] = round(seq_loss[sysid], 4)
         if s is not None and tr is not None and len(tr.get("t_s", [])):
-            b["fused_rmse_m"] = _rmse(position_error_m(s, tr))
+            b["fused_rmse_m"] = _rmse(position_error_m(within_truth(s, tr), tr))
             for key, source in (("gnss_rmse_m", gnss), ("reported_rmse_m", reported)):
                 g = source.get(sysid)
                 if g is not None and len(g["t_s"]):
-                    b[key] = _rmse(position_error_m(g, tr))
+                    b[key] = _rmse(position_error_m(within_truth(g, tr), tr))
             if sysid in paths:
                 xte = cross_track_by_path_m(tr, paths[sysid], s)
                 b["paths"] = len(paths[sysid])
@@ -447,8 +493,9 @@ def load_run(cfg: DemoConfig) -> tuple[dict, dict, dict]:
     receiver fixes of their GPS_RAW_INT)."""
     states = load_states(cfg.out / "states.jsonl") if (cfg.out / "states.jsonl").exists() else {}
     truth = load_truth(cfg.out / "truth.npz") if (cfg.out / "truth.npz").exists() else {}
-    if (cfg.out / "truth_std.npz").exists():
-        truth.update(load_truth(cfg.out / "truth_std.npz"))
+    for name in ("truth_std.npz", "truth_drop.npz"):  # stock boats; the survey's dropped boat
+        if (cfg.out / name).exists():
+            truth.update(load_truth(cfg.out / name))
     gnss = load_raw_gnss(cfg.out / "gcs.tlog") if (cfg.out / "gcs.tlog").exists() else {}
     gnss.update(load_standard_samples(cfg.out / "states.jsonl"))
     return states, truth, gnss

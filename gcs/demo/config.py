@@ -5,6 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+#: The guard between slots in wall seconds: the sped-up processes' scheduling jitter, and more
+#: (times the speed-up in simulated seconds: gcs.demo.run writes it to the GCS's config).
+DEMO_GUARD_WALL_S = 0.004
+
 
 @dataclass(frozen=True)
 class DemoConfig:

@@ -1,7 +1,12 @@
 """The demo's plots: tracks against the planned paths, and position error over time.
 
 :func:`plot_demo` draws them from the output folder of :func:`gcs.demo.run_demo` with
-matplotlib's Agg backend (no display needed) and returns the files it wrote.
+matplotlib's Agg backend (no display needed) and returns the files it wrote; the two plots are
+:func:`plot_tracks` and :func:`plot_errors`, each from plain arrays (what the tests feed them).
+A boat dropped on purpose (the survey demo's, the summary's ``survey_drop``) is drawn up to its
+drop and marked there; a boat without data gets no panel, and the figure says which were left
+out. Where a boat's samples went missing is a thin light strip at the foot of its panel, in the
+legend, so that it does not hide the error curves.
 """
 
 from __future__ import annotations
@@ -11,7 +16,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .analysis import expected_interval_s, load_path_history, load_run, lost_spans, position_error_m
+from .analysis import (
+    expected_interval_s,
+    load_path_history,
+    load_run,
+    lost_spans,
+    position_error_m,
+    within_truth,
+)
 
 if TYPE_CHECKING:
     from .config import DemoConfig
@@ -21,18 +33,54 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     states, truth, gnss = load_run(cfg)
-    files = []
-    paths = load_path_history(cfg.out / "states.jsonl")
-    xs, ys = [], []
+    drop = summary.get("survey_drop") or None
+    drops = {int(drop["sysid"]): float(drop["t_s"])} if drop else {}
+    files = [cfg.out / "tracks.png", cfg.out / "estimation_error.png"]
+    plot_tracks(
+        files[0],
+        cfg.sysids,
+        load_path_history(cfg.out / "states.jsonl"),
+        states,
+        truth,
+        drops,
+        title=f"Limfjord demo: tracks of {len(cfg.sysids)} boats, local ENU frame",
+    )
+    plot_errors(
+        files[1],
+        cfg.sysids,
+        states,
+        truth,
+        gnss,
+        {s: expected_interval_s(cfg, s) for s in cfg.sysids},
+        drops,
+        title=f"Position error with {cfg.loss:.0%} packet loss (paper §5.5)",
+    )
+    return files
+
+
+def plot_tracks(
+    file: Path,
+    sysids: list[int],
+    paths: dict[int, dict[int, dict[str, np.ndarray]]],
+    states: dict[int, dict[str, np.ndarray]],
+    truth: dict[int, dict[str, np.ndarray]],
+    drops: dict[int, float],
+    title: str = "",
+):
+    """``tracks.png``: every planned path (grey dashes), each boat's true track (line) and fused
+    estimate (hollow markers), local ENU (m); a boat of ``drops`` (system id → simulated s) up to
+    its drop, with a cross there. Returns the figure's axes' legend texts (for the tests)."""
+    import matplotlib.pyplot as plt
+
+    xs: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
     fig, ax = plt.subplots(figsize=(9, 5), layout="constrained")
-    for i, sysid in enumerate(cfg.sysids):
+    for i, sysid in enumerate(sysids):
         colour = f"C{i % 10}"
-        for k, path in enumerate(
-            paths.get(sysid, {}).values()
-        ):  # every plan, under everything: grey, dashed
+        until = drops.get(sysid, np.inf)
+        for path in paths.get(sysid, {}).values():  # every plan, under everything
             ax.plot(
                 path["x_m"],
                 path["y_m"],
@@ -40,15 +88,19 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
                 color="0.45",
                 lw=1.0,
                 zorder=1,
-                label="planned path" if i == 0 and k == 0 else None,
+                label="planned path" if not xs else None,
             )
-            xs.append(path["x_m"]), ys.append(path["y_m"])
+            xs.append(path["x_m"])
+            ys.append(path["y_m"])
+        dropped = f", dropped at t={until:.0f} s" if sysid in drops else ""
         if sysid in states:  # estimate: small hollow markers, thinned so the truth shows through
             st = states[sysid]
-            step = max(1, len(st["x_m"]) // 120)
+            on = np.asarray(st["t_s"]) <= until
+            x, y = np.asarray(st["x_m"])[on], np.asarray(st["y_m"])[on]
+            step = max(1, len(x) // 120)
             ax.plot(
-                st["x_m"][::step],
-                st["y_m"][::step],
+                x[::step],
+                y[::step],
                 "o",
                 ms=3.5,
                 mfc="none",
@@ -58,18 +110,28 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
                 zorder=2,
                 label=f"boat {sysid}: fused estimate (markers)",
             )
-            xs.append(st["x_m"]), ys.append(st["y_m"])
-        if sysid in truth:  # truth: a solid line on top
+            xs.append(x)
+            ys.append(y)
+        if sysid in truth and len(truth[sysid]["t_s"]):  # truth: a solid line on top
+            tr = truth[sysid]
+            on = np.asarray(tr["t_s"]) <= until
+            x, y = np.asarray(tr["x_m"])[on], np.asarray(tr["y_m"])[on]
             ax.plot(
-                truth[sysid]["x_m"],
-                truth[sysid]["y_m"],
-                "-",
-                color=colour,
-                lw=1.6,
-                zorder=3,
-                label=f"boat {sysid}: true track (line)",
+                x, y, "-", color=colour, lw=1.6, zorder=3, label=f"boat {sysid}: true track (line)"
             )
-            xs.append(truth[sysid]["x_m"]), ys.append(truth[sysid]["y_m"])
+            xs.append(x)
+            ys.append(y)
+            if sysid in drops and len(x):
+                ax.plot(
+                    x[-1:],
+                    y[-1:],
+                    "X",
+                    ms=9,
+                    color=colour,
+                    mec="k",
+                    zorder=4,
+                    label=f"boat {sysid}{dropped} (on purpose)",
+                )
     if xs:  # tight to the data: the plan and the tracks, not the whole geofence
         x, y = np.concatenate(xs), np.concatenate(ys)
         pad = 0.05 * max(np.ptp(x), np.ptp(y), 20.0)
@@ -82,33 +144,71 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
     ax.grid(True, lw=0.3, color="0.85")
     ax.set_xlabel("east x (m)")
     ax.set_ylabel("north y (m)")
-    ax.set_title(f"Limfjord demo: tracks of {len(cfg.sysids)} boats, local ENU frame")
-    ax.legend(fontsize=7, loc="best", framealpha=0.9)
-    files.append(cfg.out / "tracks.png")
-    fig.savefig(files[-1], dpi=100)
+    ax.set_title(title)
+    legend = ax.legend(fontsize=7, loc="best", framealpha=0.9)
+    fig.savefig(file, dpi=100)
     plt.close(fig)
+    return [t.get_text() for t in legend.get_texts()]
 
-    n = len(cfg.sysids)
-    fig, axes = plt.subplots(n, 1, figsize=(9, 2.6 * n), squeeze=False, sharex=True)
-    for i, sysid in enumerate(cfg.sysids):
-        ax = axes[i, 0]
-        if sysid not in states or sysid not in truth:
-            continue
-        s, tr = states[sysid], truth[sysid]
+
+def plot_errors(
+    file: Path,
+    sysids: list[int],
+    states: dict[int, dict[str, np.ndarray]],
+    truth: dict[int, dict[str, np.ndarray]],
+    gnss: dict[int, dict[str, np.ndarray]],
+    intervals_s: dict[int, float | None],
+    drops: dict[int, float],
+    title: str = "",
+) -> dict[int, list[str]]:
+    """``estimation_error.png``: a panel per boat with data (fused and raw GNSS error against
+    the truth, the fused 1σ, where samples went missing); a dropped boat's up to its drop. The
+    boats without data get no panel and the figure names them. Returns each panel's legend
+    texts by system id (for the tests)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    shown = [s for s in sysids if s in states and s in truth and len(truth[s]["t_s"])]
+    left_out = [s for s in sysids if s not in shown]
+    n = max(1, len(shown))
+    fig, axes = plt.subplots(
+        n, 1, figsize=(9, 2.6 * n), squeeze=False, sharex=True, layout="constrained"
+    )
+    legends: dict[int, list[str]] = {}
+    for ax, sysid in zip(axes[:, 0], shown):
+        tr = truth[sysid]
+        s = within_truth(states[sysid], tr)
         g = gnss.get(sysid)
         if g is not None and len(g["t_s"]):
+            g = within_truth(g, tr)
             ax.plot(g["t_s"], position_error_m(g, tr), lw=0.5, color="0.7", label="raw GNSS")
         ax.plot(s["t_s"], position_error_m(s, tr), lw=0.9, label="fused (GCS)")
         ax.plot(s["t_s"], s["sigma_pos_m"], "--", lw=0.8, label="fused 1-sigma")
-        for start, end in lost_spans(s["t_s"], expected_interval_s(cfg, sysid)):
-            ax.axvspan(start, end, color="red", alpha=0.15, lw=0)
+        spans = lost_spans(s["t_s"], intervals_s.get(sysid))
+        for start, end in spans:  # a thin strip at the foot: where, not how much
+            ax.axvspan(start, end, ymin=0.0, ymax=0.05, color="#d62728", alpha=0.45, lw=0)
+        handles, labels = ax.get_legend_handles_labels()
+        if spans:
+            handles.append(Patch(color="#d62728", alpha=0.45, lw=0))
+            labels.append(f"samples missing ({len(spans)} gaps)")
+        if sysid in drops:
+            handles.append(ax.axvline(drops[sysid], color="k", lw=0.9, ls=":"))
+            labels.append(f"dropped on purpose at t={drops[sysid]:.0f} s")
         ax.set_ylabel(f"boat {sysid} |e| (m)")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.set_ylim(bottom=0.0)
+        legend = ax.legend(handles, labels, fontsize=7, loc="upper right", framealpha=0.9)
+        legends[sysid] = [t.get_text() for t in legend.get_texts()]
     axes[-1, 0].set_xlabel(
-        "boat time (s); red: samples missing (gaps over 1.5x the boat's own expected interval)"
+        "boat time (s); red strip: samples missing (gaps over 1.5x the boat's own expected "
+        "interval)"
     )
-    fig.suptitle(f"Position error with {cfg.loss:.0%} packet loss (paper §5.5)")
-    files.append(cfg.out / "estimation_error.png")
-    fig.savefig(files[-1], dpi=120)
+    note = (
+        f"; no data for boat{'s' if len(left_out) > 1 else ''} "
+        f"{', '.join(str(s) for s in left_out)}: no panel"
+        if left_out
+        else ""
+    )
+    fig.suptitle(title + note)
+    fig.savefig(file, dpi=120)
     plt.close(fig)
-    return files
+    return legends

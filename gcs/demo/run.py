@@ -32,15 +32,12 @@ same signal a second time) kills the processes and writes nothing.
 from __future__ import annotations
 
 import json
-import os
-import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable
-from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,8 +46,9 @@ from gcs.schemas import SCHEMA_STATE
 from planner import bundled_mission_path
 
 from .analysis import summarise
-from .config import DemoConfig
+from .config import DEMO_GUARD_WALL_S, DemoConfig
 from .plots import plot_demo
+from .procs import Processes
 from .reassign import Reassigner
 
 PY = [sys.executable, "-m", "gcs.cli"]
@@ -60,10 +58,6 @@ def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-#: The guard between slots in wall seconds: the sped-up processes' scheduling jitter, and more.
-DEMO_GUARD_WALL_S = 0.004
 
 
 def free_tcp_port() -> int:
@@ -173,102 +167,6 @@ class StopRequest(threading.Event):
         self.set()
 
 
-class Processes:
-    """Child processes, stopped (SIGINT, then SIGKILL) in reverse order of start.
-
-    ``output``: ``"file"`` (stdout and stderr to ``out/<name>.log``), ``"pipe"`` (stdout to a
-    pipe the caller reads, stderr to the log) or ``"inherit"`` (this terminal).
-    """
-
-    def __init__(self, out: Path) -> None:
-        self.out = out
-        self.procs: list[tuple[str, subprocess.Popen, object]] = []
-
-    def start(self, name: str, args: list[str], output: str = "file") -> subprocess.Popen:
-        # The log stays open until stop() (or kill_all()) closes it; if the start fails, the
-        # stack closes it here.
-        with ExitStack() as stack:
-            log = None
-            if output != "inherit":
-                log = stack.enter_context(open(self.out / f"{name}.log", "w"))
-            stdout = {"file": log, "pipe": subprocess.PIPE, "inherit": None}[output]
-            stderr = subprocess.STDOUT if output == "file" else log
-            proc = subprocess.Popen(
-                args,
-                stdout=stdout,
-                stderr=stderr,
-                stdin=subprocess.DEVNULL,
-                text=output == "pipe",
-                start_new_session=True,
-            )
-            stack.pop_all()
-        self.procs.append((name, proc, log))
-        return proc
-
-    def check(self) -> None:
-        for name, proc, _ in self.procs:
-            if proc.poll() is not None and proc.returncode not in (
-                0,
-                -signal.SIGINT,
-                -signal.SIGTERM,
-            ):
-                tail = (
-                    (self.out / f"{name}.log").read_text()[-2000:]
-                    if (self.out / f"{name}.log").exists()
-                    else ""
-                )
-                raise DemoError(f"{name} exited with {proc.returncode}:\n{tail}")
-
-    def stop(
-        self, name: str | None = None, timeout_s: float = 15.0, but: str | None = None
-    ) -> None:
-        """SIGINT to ``name`` (None: every process but ``but``, all at once, so that the stop takes
-        as long as the slowest rather than their sum), then SIGKILL to any still there after
-        ``timeout_s``."""
-        chosen = [
-            (n, proc, log)
-            for n, proc, log in reversed(self.procs)
-            if (n == name if name is not None else n != but)
-        ]
-        for _, proc, _ in chosen:
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGINT)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + timeout_s
-        for _, proc, log in chosen:
-            try:
-                proc.wait(max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-            if log:
-                log.close()
-
-    def stop_all(self) -> None:
-        """Every process, one after the other in reverse order of start."""
-        for name in dict.fromkeys(n for n, _, _ in reversed(self.procs)):
-            self.stop(name)
-
-    def exited(self, *names: str) -> bool:
-        """Whether any of the processes ``names`` (those started) has ended."""
-        return any(n in names and proc.poll() is not None for n, proc, _ in self.procs)
-
-    def kill_all(self) -> None:
-        """SIGKILL to every process still running (an abort: nothing is waited for but their
-        end)."""
-        for _, proc, log in reversed(self.procs):
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                proc.wait()
-            if log:
-                log.close()
-
-
 class _TableReader:
     """The latest table of a console process whose stdout is a pipe (frames end with a blank
     line)."""
@@ -311,11 +209,15 @@ def _progress(
     latest: dict[int, dict],
     table: str | None,
     survey_coverage: float | None = None,
+    work: dict[int, float] | None = None,
 ) -> DemoProgress:
+    """``work``: a survey boat's progress over its lines (:meth:`SurveyBook.progress`), which a
+    new route leaves where it was; else the share of its path's sub-waypoints passed."""
+    work = work or {}
     boats = tuple(
         BoatProgress(
             s,
-            float(p.get("mission", {}).get("progress") or 0.0),
+            work.get(s, float(p.get("mission", {}).get("progress") or 0.0)),
             bool(p.get("mission", {}).get("finished")),
         )
         for s, p in sorted(latest.items())
@@ -364,6 +266,7 @@ def run_demo(
         "gcs.db-wal",
         "gcs.tlog.index",
         "truth_std.npz",
+        "truth_drop.npz",
         "link_std.json",
         "sim_summary.json",
         "sim_std_summary.json",
@@ -372,9 +275,10 @@ def run_demo(
     stop = stop or StopRequest()
     procs = Processes(cfg.out)
     t0 = time.monotonic()
+    watch: list = []  # the survey's watch, once started (what its end says of the dropped boat)
     try:
         try:
-            ended, latest = _run(cfg, procs, log, on_progress, stop)
+            ended, latest = _run(cfg, procs, log, on_progress, stop, watch)
         except KeyboardInterrupt:
             raise
         except BaseException:
@@ -390,7 +294,13 @@ def run_demo(
     if cfg.survey:
         from .survey import write_report
 
+        summary["survey_drop"] = watch[0].drop if watch else None
         summary["survey"] = write_report(cfg, log)
+    from .story import story_lines
+
+    summary["story"] = story_lines(summary)
+    for line in summary["story"]:
+        log(line)
     try:
         summary["plots"] = [str(p) for p in plot_demo(cfg, summary)]
     except Exception as exc:  # plots are a convenience; the summary stands without them
@@ -456,10 +366,10 @@ def _check_port_free(port: int) -> None:
 
 
 def _run(
-    cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest
+    cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest, watching: list
 ) -> tuple[str, dict[int, dict]]:
     """Start the processes and watch the states until the end; returns how it ended and the last
-    states."""
+    states (a survey's :class:`~gcs.demo.survey.SurveyWatch` goes into ``watching``)."""
     gcs_port, boats_port = free_udp_port(), free_udp_port()
     mav_out_port = (cfg.mavlink_out_port or free_udp_port()) if cfg.mavlink_out else None
     std_gcs_port, std_boats_port = (
@@ -565,6 +475,7 @@ def _run(
         from .survey import SurveyWatch
 
         watch = SurveyWatch(cfg, procs, log)
+        watching.append(watch)
         procs.start(
             "sim_drop",
             PY
@@ -582,6 +493,8 @@ def _run(
                 str(cfg.seed + 7),
                 "--duration",
                 str(cfg.duration_s),
+                # its true track up to the drop (it writes it when stopped)
+                *(["--truth-out", str(cfg.out / "truth_drop.npz")] if cfg.truth else []),
                 *(_sonar_args(cfg) if cfg.sonar else []),
             ],
         )
@@ -674,7 +587,11 @@ def _watch(
         new, offset = _last_states(cfg.out / "states.jsonl", offset)
         latest.update(new)
         progress = _progress(
-            cfg, latest, table.latest if table else None, None if watch is None else watch.coverage
+            cfg,
+            latest,
+            table.latest if table else None,
+            None if watch is None else watch.coverage,
+            None if watch is None else watch.progress,
         )
         if on_progress is not None:
             on_progress(progress)
@@ -688,9 +605,13 @@ def _watch(
                     stderr=subprocess.STDOUT,
                     timeout=30,
                 )
-        if watch is not None and watch.poll():
-            log(f"survey complete after {sim_t:.0f} simulated s")
-            return "finished", latest
+        if watch is not None and watch.poll(sim_t):
+            log(
+                f"survey {'complete' if watch.complete else 'settled, not complete'} after "
+                f"{sim_t:.0f} simulated s"
+            )
+            # "settled": nothing a boat can reach is left, the holidays above the bound
+            return ("finished" if watch.complete else "settled"), latest
         if reassign is not None:
             reassign.poll(latest, sim_t)
         elif watch is None and len(progress.boats) == n_all and progress.finished == n_all:

@@ -10,8 +10,13 @@ by neighbouring lines, the margin for the boats' cross-track error; the shallowe
 leaves holidays that the desk infills. The last boat runs in a process of its own (``sim_drop``),
 stopped once the survey is :data:`DROP_AT` covered: the GCS sees it lost and gives its lines to the
 others. The survey's progress is read from the GCS's state DB (its survey record, what a restarted
-GCS would resume from); the run ends when the survey is complete (the target share of its
-surveyable cells compliant, :attr:`gcs.survey.book.SurveyBook.complete`). At the end
+GCS would resume from); the run ends when the survey is settled
+(:attr:`gcs.survey.book.SurveyBook.settled`): complete (every line done, or the holidays below the
+stated bound, ``1 - target_coverage`` of the surveyable cells), or nothing a boat can reach left
+to sail, and the end says which (:meth:`~gcs.survey.book.SurveyBook.completion`). The dropped boat
+is said to be dropped on purpose, with the time and its progress then (:attr:`SurveyWatch.drop`,
+the summary's ``survey_drop``), and the progress shown is each boat's over its work, which a new
+route does not reset. At the end
 :func:`write_report` writes the coverage map (``survey.png``) and the figures (``survey.json``) of
 the final record.
 """
@@ -121,25 +126,52 @@ def read_book(out: Path):
 
 
 class SurveyWatch:
-    """Reads the survey's record now and then; drops the last boat at :data:`DROP_AT` coverage."""
+    """Reads the survey's record now and then; drops the last boat at :data:`DROP_AT` coverage.
+
+    Keeps what the end of the run tells of it: each boat's progress over its work
+    (:meth:`gcs.survey.book.SurveyBook.progress`; the dropped boat's as it was when dropped), and
+    :attr:`drop` (the dropped boat, the simulated s and the progress at its drop, whether its lines
+    went to the others since).
+    """
 
     def __init__(self, cfg: DemoConfig, procs, log) -> None:
         self.cfg, self.procs, self.log = cfg, procs, log
         self.dropped = False
         self.coverage = 0.0
         self.complete = False
+        #: Complete, or nothing a boat can reach left to sail (SurveyBook.settled): the run ends.
+        self.settled = False
+        self.completion = ""
+        self.progress: dict[int, float] = {}
+        self.drop: dict | None = None
 
-    def poll(self) -> bool:
-        """Whether the survey is complete."""
+    def poll(self, sim_t_s: float = 0.0) -> bool:
+        """Whether the survey is settled (complete, or nothing left a boat can reach), at the
+        boats' time ``sim_t_s`` (simulated s)."""
         book = read_book(self.cfg.out)
         if book is None:
             return False
-        self.coverage, self.complete = book.coverage(), book.complete
+        self.coverage, self.complete, self.settled = book.coverage(), book.complete, book.settled
+        self.completion = book.completion()
+        gone = self.cfg.boats
+        for v in range(1, self.cfg.boats + 1):
+            p = book.progress(v)
+            if p is not None and not (self.dropped and v == gone):
+                self.progress[v] = p
+        if self.drop is not None and not self.drop["reallocated"]:
+            self.drop["reallocated"] = gone not in book.boats
         if not self.dropped and self.coverage >= DROP_AT:
             self.dropped = True
-            self.log(f"survey {100 * self.coverage:.0f} % covered: dropping boat {self.cfg.boats}")
+            self.drop = {
+                "sysid": gone,
+                "t_s": round(sim_t_s, 1),
+                "progress": self.progress.get(gone),
+                "coverage": round(self.coverage, 4),
+                "reallocated": False,
+            }
+            self.log(f"survey {100 * self.coverage:.0f} % covered: dropping boat {gone} on purpose")
             self.procs.stop("sim_drop")
-        return self.complete
+        return self.settled
 
 
 def write_report(cfg: DemoConfig, log) -> dict | None:

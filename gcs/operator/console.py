@@ -423,10 +423,14 @@ class FleetView:
             sx, sy = _num(s, "sigma_x_m"), _num(s, "sigma_y_m")
             if sx is not None and sy is not None:
                 sigma = math.sqrt(0.5 * (sx * sx + sy * sy))  # RMS per axis
+        # loss_%: the frames the GCS missed by sequence number, every cause on the air together
+        # (random loss and collisions: only the radio tells them apart); "/N": N frames the GCS
+        # received and refused (undecodable), counted apart
         loss = _num(view.link, "loss_pct")
         if loss is None:
             fraction = _num(view.link, "loss", "loss_fraction")
             loss = None if fraction is None else 100.0 * fraction
+        refused = int(_num(view.link, "decode_errors") or 0)
         kind = (s or {}).get("kind") or (s or {}).get("dialect")
         seen = None if view.last_seen_s is None else max(0.0, now_s - view.last_seen_s)
         return (
@@ -439,7 +443,7 @@ class FleetView:
             _fmt(_num(s, "speed_mps"), ".2f"),
             "-" if heading is None else f"{compass_deg(heading):.1f}",
             _fmt(sigma, ".2f"),
-            _fmt(loss, ".1f"),
+            _fmt(loss, ".1f") + (f"/{refused}" if refused else ""),
             self.mission(view),
             _fmt(seen, ".1f"),
             self.owner(view.vessel) or "-",  # whole: gcs-vm-222 and gcs-vm-223 differ at the end
@@ -462,7 +466,8 @@ class FleetView:
         n = len(self.vessels)
         lines = [
             f"oceano fleet {self.fleet!r}: {n} vessel{'' if n == 1 else 's'}; "
-            "x/y local ENU (m); hdg (compass)° 0 = north, clockwise (payloads: ENU yaw rad)",
+            "x/y local ENU (m); hdg (compass)° 0 = north, clockwise (payloads: ENU yaw rad); "
+            "loss_% missed on the air (random and collided), /N refused",
             line(tuple(title for title, _ in _COLUMNS)),
         ]
         lines += [line(r) for r in rows]

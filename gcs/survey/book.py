@@ -44,8 +44,15 @@ survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for fu
   boat (largest holidays first), to the *idle* boats named only, by the planner's makespan
   allocation, and never touches a busy boat's route. :meth:`allocate` (the first plan, a boat
   lost or back) gives everyone the untouched lines whole and infill over every other holiday.
-- **Complete** once the surveyable compliant share reaches ``target_coverage``, or nothing a
-  boat can reach is left to sail (every holiday left is too small, unreachable or abandoned).
+- **Complete** (:attr:`SurveyBook.complete`) only when every line is done, or the holidays are
+  below the stated bound: at most ``1 - target_coverage`` of the surveyable cells (of the area,
+  judged by the tracks) without coverage. A survey where nothing a boat can reach is left to sail
+  (every holiday left is too small, unreachable or abandoned) but the holidays are above the bound
+  is *settled* (:attr:`SurveyBook.settled`: nothing more is allocated), not complete;
+  :meth:`SurveyBook.completion` says which, in those words.
+- **Progress** of a boat (:meth:`SurveyBook.progress`) is measured over work, not over its route:
+  the metres of line it holds or has done that are covered, over the metres of those lines. A new
+  route (lines reallocated) does not reset it; only more lines given lower it.
 
 A survey without a sounding (stock boats without a sonar) keeps the track-based coverage above.
 """
@@ -771,22 +778,72 @@ class SurveyBook:
         return out
 
     @property
+    def holiday_share(self) -> float:
+        """Share (0..1) of the survey without coverage: of the surveyable cells without
+        compliant data with the grid deciding, else of the area outside the swath footprint."""
+        return max(0.0, 1.0 - self.surveyable_coverage())
+
+    @property
+    def holiday_bound(self) -> float:
+        """The stated bound on :attr:`holiday_share` (0..1): ``1 - target_coverage``."""
+        return 1.0 - self.target_coverage
+
+    @property
     def complete(self) -> bool:
-        """Every line done, or no line being sailed and nothing a boat can reach left to sail
-        (holidays inside the margin kept from the shore and exclusion zones stay holidays, in the
-        report; the unsailed end of a line its owner is still on is no holiday yet)."""
+        """Every line done, or the holidays below the stated bound (:attr:`holiday_share` at
+        most :attr:`holiday_bound`); nothing else is complete (:attr:`settled`). Judged by the
+        tracks, a line its owner is still on holds it back: its unsailed end is no holiday yet."""
         if all(ln.state == "done" for ln in self.book.values()):
             return True
-        if self.by_data:
-            if self.surveyable_coverage() >= self.target_coverage:
-                return True
-            sailing = any(ln.state == "running" for ln in self.book.values()) or any(
-                ln.state == "running" for ln in self.infill.values()
-            )
-            return not sailing and self.remaining() is None
-        return (
-            not any(ln.state == "running" for ln in self.book.values()) and self.remaining() is None
+        if not self.by_data and any(ln.state == "running" for ln in self.book.values()):
+            return False
+        return self.holiday_share <= self.holiday_bound + 1e-12
+
+    @property
+    def settled(self) -> bool:
+        """Complete, or no line being sailed and nothing a boat can reach left to sail
+        (holidays inside the margin kept from the shore and exclusion zones stay holidays, in the
+        report; the unsailed end of a line its owner is still on is no holiday yet): nothing more
+        is allocated."""
+        if self.complete:
+            return True
+        sailing = any(ln.state == "running" for ln in self.book.values()) or (
+            self.by_data and any(ln.state == "running" for ln in self.infill.values())
         )
+        return not sailing and self.remaining() is None
+
+    def completion(self) -> str:
+        """Whether the survey is complete, and why, in words: ``complete: every line done``,
+        ``complete: 13 of 15 lines done, holidays 0.42 % of the surveyable cells, below the
+        1 % bound``, or ``not complete: ...`` with ``above the 1 % bound`` and whether
+        anything a boat can reach is left to sail."""
+        c, n = self.counts(), len(self.book)
+        if c["done"] == n:
+            return "complete: every line done"
+        share, bound = self.holiday_share, self.holiday_bound
+        of = "of the surveyable cells" if self.by_data else "of the area"
+        words = f"{c['done']} of {n} lines done, holidays {100 * share:.2f} % {of}"
+        if self.complete:
+            return f"complete: {words}, below the {100 * bound:g} % bound"
+        left = "nothing a boat can reach is left to sail" if self.settled else "work left to sail"
+        return f"not complete: {words}, above the {100 * bound:g} % bound; {left}"
+
+    def progress(self, vid: int) -> float | None:
+        """Boat ``vid``'s share of its work done (0..1): the covered metres of the lines it
+        holds or has done (a done line counts whole, an infill line when done) over their metres;
+        None when it has none. Measured over the work, so a new route over the same lines leaves
+        it where it was."""
+        done = total = 0.0
+        for ln in (*self.book.values(), *self.infill.values()):
+            if ln.vessel != vid:
+                continue
+            length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
+            total += length
+            if ln.state == "done":
+                done += length
+            elif ln.line_id in self.book:
+                done += min(max(ln.covered, 0.0), 1.0) * length
+        return done / total if total > 0 else None
 
     def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
         """Uncovered parts of the area larger than ``min_m2`` (with the grid deciding: its

@@ -35,8 +35,9 @@ taken from it but for a reason):
   frees the cells it held.
 - Without soundings, an idle boat while work it held is left (track lost across a restart of the
   GCS) shares that work again among everyone, as before.
-- Nothing is allocated once the survey is complete (:attr:`SurveyBook.complete`: the target
-  share of the surveyable cells compliant, or nothing a boat can reach left to sail).
+- Nothing is allocated once the survey is settled (:attr:`SurveyBook.settled`): complete (every
+  line done, or the holidays below the stated bound, :attr:`SurveyBook.complete`), or nothing a
+  boat can reach left to sail; the status says which (``completion``, in words).
 
 The operator's ``{"verb": "survey", "action": "infill", "id": ...}`` gives infill at once to the
 boats named (default: the survey's boats not lost), whatever they sail; ``action: "grid"`` asks
@@ -368,6 +369,10 @@ class SurveyDesk:
             "coverage_pct": round(100 * book.coverage(), 2),
             "counts": book.counts(),
             "complete": book.complete,
+            "completion": book.completion(),
+            "progress": {
+                v: book.progress(v) for v in sorted(book.boats)
+            },  # 0..1 of its lines' metres
             "boats": sorted(book.boats),
             "lost": sorted(set(self.lost) & book.boats),
             "reallocations": book.reallocations,
@@ -426,7 +431,7 @@ class SurveyDesk:
                     (sid, "lines", lines_payload(book)),
                     (sid, "coverage", coverage_payload(book)),
                 ]
-            if self.config.policy != "auto" or book.complete or not book.boats:
+            if self.config.policy != "auto" or book.settled or not book.boats:
                 continue
             wait = self.config.reallocate_after_s
             gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}

@@ -24,6 +24,7 @@ def report_figures(book: SurveyBook) -> dict:
                 float(np.hypot(*np.diff(t, axis=0).T).sum()) if len(t) > 1 else 0.0, 1
             ),
             "lines": sorted(lid for lid, ln in book.book.items() if ln.vessel == vid),
+            "progress": book.progress(vid),  # 0..1 of its lines' metres (SurveyBook.progress)
         }
     lines = {
         lid: {
@@ -39,6 +40,9 @@ def report_figures(book: SurveyBook) -> dict:
         "coverage_pct": round(100 * book.coverage(), 2),
         "counts": book.counts(),
         "complete": book.complete,
+        "completion": book.completion(),  # the same, in words, with the holidays and their bound
+        "holiday_pct": round(100 * book.holiday_share, 3),
+        "holiday_bound_pct": round(100 * book.holiday_bound, 3),
         "holidays": len(book.holidays()),
         "holiday_m2": round(sum(g.area for g in book.holidays()), 1),
         "reallocations": book.reallocations,
@@ -90,28 +94,31 @@ def plot_report(book: SurveyBook, filename: str) -> None:
 
     fig, ax = plt.subplots(figsize=(9, 6))
 
-    def fill(geom, **style):
+    def fill(geom, label=None, **style):
         for poly in getattr(geom, "geoms", [geom]):
             if poly.is_empty or not hasattr(poly, "exterior"):
                 continue
-            ax.fill(*poly.exterior.xy, **style)
+            ax.fill(*poly.exterior.xy, label=label, **style)
+            label = None  # one legend entry a layer
             for hole in poly.interiors:
                 ax.fill(*hole.xy, fc="white", ec=style.get("ec", "none"), lw=0.6)
 
-    fill(book.area, fc="#fff6d5", ec="#b08a00", lw=0.8)
+    fill(book.area, fc="#fff6d5", ec="#b08a00", lw=0.8, label="survey area")
     fill(
         book.footprint.intersection(book.area.buffer(book.lines.swath_m)),
         fc="#3a7dc9",
         alpha=0.25,
         lw=0,
+        label="covered (swath footprint)",
     )
-    for g in book.holidays():
-        fill(g, fc="#d62728", alpha=0.8, lw=0)
-    for a, b in book.lines.xy_m:
-        ax.plot([a[0], b[0]], [a[1], b[1]], color="0.4", lw=0.5, ls=":")
-    for ln in book.infill.values():
+    for k, g in enumerate(book.holidays()):
+        fill(g, fc="#d62728", alpha=0.8, lw=0, label=None if k else "holidays")
+    for k, (a, b) in enumerate(book.lines.xy_m):
+        label = None if k else "planned lines"
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="0.4", lw=0.5, ls=":", label=label)
+    for k, ln in enumerate(book.infill.values()):
         (a, b) = ln.xy_m
-        ax.plot([a[0], b[0]], [a[1], b[1]], color="#2ca02c", lw=1.2)
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="#2ca02c", lw=1.2, label=None if k else "infill")
     colours = plt.cm.tab10.colors
     for k, (vid, track) in enumerate(sorted(book.tracks.items())):
         t = np.asarray(track, float).reshape(-1, 2)
@@ -126,10 +133,11 @@ def plot_report(book: SurveyBook, filename: str) -> None:
     c = book.counts()
     ax.set_title(
         f"survey {book.survey_id}: {100 * book.coverage():.1f} % covered, "
-        f"{c['done']}/{len(book.lines)} lines done, {len(book.holidays())} holidays"
+        f"{c['done']}/{len(book.lines)} lines done, {len(book.holidays())} holidays\n"
+        f"{book.completion()}",
+        fontsize=10,
     )
-    if book.tracks:
-        ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="best", fontsize=8, framealpha=0.9)
     fig.savefig(filename, dpi=120, bbox_inches="tight")
     plt.close(fig)
 

@@ -114,11 +114,13 @@ def test_small_unreachable_and_tried_holidays_are_counted_not_sailed_for():
     assert book.infill_stats["abandoned_cells"] == len(hole)
     assert not book.complete  # the last round's lines are still being sailed
     assert book.allocate_infill({1: (-30.0, 30.0)}, busy=set()) == []  # boat 1 done: nothing
-    assert book.complete  # nothing a boat can reach is left
+    # nothing a boat can reach is left, but the holidays are above the bound: settled, not complete
+    assert book.settled and not book.complete
+    assert book.completion().startswith("not complete: ") and "above the" in book.completion()
     # a record keeps the infill and what was given up
     back = from_record(to_record(book))
     assert back.infill_stats == book.infill_stats and sorted(back.infill) == sorted(book.infill)
-    assert back.plan_infill(set()) is None and back.complete
+    assert back.plan_infill(set()) is None and back.settled and not back.complete
 
 
 def test_a_holiday_in_an_exclusion_zone_s_margin_is_unreachable_counted_and_not_sailed_for():
@@ -135,6 +137,7 @@ def test_a_holiday_in_an_exclusion_zone_s_margin_is_unreachable_counted_and_not_
     s = book.infill_stats
     assert s["unreachable"] == 1 and s["unreachable_cells"] == 48 and s["lines"] == 0
     assert book.complete  # nothing a boat can reach is left: reported, not retried
+    assert book.completion() == "complete: every line done"  # the margin's cells hold none back
     assert book.remaining() is None and book.allocate({1: (-30.0, 10.0)}) == []
 
 
