@@ -128,6 +128,9 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
     assert out / "summary.json" in files and out / "tracks.png" in files
     assert all(f.exists() for f in files)
     assert any(line.startswith("boat 1 (oceano): mission not done") for line in lines), lines
+    # the radio's loss taken apart: at random on the air, collided, refused (issue 28)
+    (loss,) = [line for line in lines if line.startswith("oceano demo: radio, boats to GCS: ")]
+    assert "lost at random on the air (--loss 5 %)" in loss and "refused by the GCS" in loss, loss
     summary = json.loads((out / "summary.json").read_text())
     # --duration is simulated seconds, and the summary says how many ran.
     assert summary["ended"] == "time" and 190.0 <= summary["simulated_s"] <= 215.0, summary[

@@ -116,6 +116,14 @@ def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line
     assert book is not None and book.complete
     assert 4 not in book.boats  # dropped halfway
     assert not summary["boats"]["4"]["finished"]
+    # said to be dropped on purpose, with its time and its route's progress then; drawn to there
+    drop = summary["survey_drop"]
+    assert drop["sysid"] == 4 and drop["reallocated"] and 0.2 < drop["progress"] < 0.9, drop
+    assert summary["story"][0].startswith(f"boat 4: dropped at t={drop['t_s']:.0f} s on purpose")
+    assert (cfg.out / "truth_drop.npz").exists() and "fused_rmse_m" in summary["boats"]["4"]
+    # complete in the book's words; the radio's loss taken apart
+    assert survey["completion"].startswith("complete: "), survey["completion"]
+    assert any(line.startswith("radio, boats to GCS: ") for line in summary["story"])
     # Nothing sailed that the route builder did not plan: metres sailed along each line by every
     # boat against the metres its planned paths run along it (as far as each path was in force).
     # The tracks cannot tell surveying from a transit, and a planned transit may run along a
