@@ -129,8 +129,9 @@ def demo_blocks(summary: dict, command: str = DEMO_COMMAND) -> dict[str, str]:
             f"Radio, boats to GCS: {f['sent']} frames sent, {f['lost_random_pct']:.1f} % lost at "
             f"random on the air (`--loss {100 * f['loss_set']:g} %`), {f['collided_pct']:.1f} % "
             f"collided ({f['collided']} collisions), {f['refused']} refused by the GCS; the GCS "
-            f"missed {_span(seen, '.1f', ' %')} of each boat's frames (the console's `loss_%`: "
-            f"all of these together). The collisions on a time-slotted channel are the sped-up "
+            f"missed {_span(seen, '.1f', ' %')} of each boat's frames from the first it heard "
+            f"(the console's `loss_%`: random and collided together). The collisions on a "
+            f"time-slotted channel are the sped-up "
             f"processes' scheduling jitter: at x{f['speed']:g} a 4 ms hiccup of the machine is "
             f"{1000 * f['guard_s']:g} ms of simulated airtime, the slots' guard."
         )

@@ -11,8 +11,9 @@ summary's ``story``:
   every line done, or the holidays below the stated bound);
 - the radio's loss taken apart (:func:`loss_figures`): frames lost at random on the air (the
   ``--loss`` asked for), frames that collided, frames the GCS refused (a bad CRC, a field out of
-  range, a signature it does not hold), and the loss the GCS sees per boat (a gap in a boat's
-  sequence numbers: all of these together, and the frames a late process never sent). The
+  range, a signature it does not hold), and the loss the GCS sees per boat (the gaps in a boat's
+  sequence numbers from the first frame heard: random and collided together, less the frames
+  lost while the boat joined, before the GCS heard it). The
   collisions come from the sped-up processes, said with their figure: a process X times faster
   than the wall clock sees its scheduling jitter X times longer in simulated time, and its frame
   slips past its slot's guard into the next boat's.
@@ -94,7 +95,7 @@ def loss_line(f: dict) -> str:
     if f["gcs_loss_pct"]:
         words += (
             f"; the GCS missed {_span(list(f['gcs_loss_pct'].values()))} of each boat's frames "
-            "(the console's loss_%: all of these together)"
+            "from the first it heard (the console's loss_%: random and collided together)"
         )
     return words
 

@@ -44,7 +44,7 @@ def test_the_end_says_the_boat_was_dropped_on_purpose_and_takes_the_loss_apart()
     assert lines[2] == (
         "radio, boats to GCS: 4100 frames sent; 5.0 % lost at random on the air (--loss 5 %), "
         "2.9 % collided (117), 2 refused by the GCS; the GCS missed 6.1-15.2 % of each boat's "
-        "frames (the console's loss_%: all of these together)"
+        "frames from the first it heard (the console's loss_%: random and collided together)"
     )
     # the sped-up jitter, with its figure: 4 ms of wall time is 20 ms simulated at x5
     assert "x5" in lines[3] and "4 ms" in lines[3] and "20 ms of simulated airtime" in lines[3]
