@@ -832,7 +832,8 @@ class SurveyBook:
         """Boat ``vid``'s share of its work done (0..1): the covered metres of the lines it
         holds or has done (a done line counts whole, an infill line when done) over their metres;
         None when it has none. Measured over the work, so a new route over the same lines leaves
-        it where it was."""
+        it where it was; a boat whose lines went to others holds only what it did (1.0): the demo
+        keeps a dropped boat's progress as it was at its drop."""
         done = total = 0.0
         for ln in (*self.book.values(), *self.infill.values()):
             if ln.vessel != vid:
