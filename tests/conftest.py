@@ -14,7 +14,7 @@ import pytest
 SPED_UP = frozenset(
     {
         "test_demo_survey",
-        "test_standard_boat",
+        "test_demo_bathymetry",
         "test_demo_processes",
         "test_demo_words",
         "test_demo_web",

@@ -365,6 +365,25 @@ def _check_port_free(port: int) -> None:
             ) from None
 
 
+def _wait_for_router(procs: Processes, port: int, timeout_s: float = 120.0) -> None:
+    """Wait until the GCS's embedded Zenoh router takes TCP connections on ``port`` (a loaded
+    machine starts the GCS in seconds, longer than a console waits for its router), checking
+    that no process has exited meanwhile; a :class:`DemoError` after ``timeout_s``. The radio
+    relays bind their ports as quickly, well before this returns."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        procs.check()
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.settimeout(1.0)
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        if time.monotonic() > deadline:
+            raise DemoError(
+                f"the GCS's Zenoh router took no connection on port {port} within {timeout_s:.0f} s"
+            )
+        time.sleep(0.1)
+
+
 def _run(
     cfg: DemoConfig, procs: Processes, log, on_progress, stop: StopRequest, watching: list
 ) -> tuple[str, dict[int, dict]]:
@@ -432,7 +451,7 @@ def _run(
                 "--csma",
             ],
         )
-    time.sleep(0.5)  # the router and the relay bind before the boats talk
+    _wait_for_router(procs, cfg.zenoh_port)  # the consoles' router, before they connect
     for k in range(cfg.consoles):
         procs.start(
             f"console{k + 1}", PY + ["console", "--connect", zenoh_ep, "--fleet", "demo", "--json"]

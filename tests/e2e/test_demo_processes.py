@@ -1,9 +1,12 @@
 """The product end to end, as real processes on loopback: ``oceano demo``.
 
-GCS (embedded Zenoh router, tlog, MAVLink out), the radio relay at 5 % loss, three SITL boats,
-three console processes and a late one; a pymavlink client listens on MAVLink out. The run is
-sped up 10x on every clock (boats, GCS, radio baud), so the Limfjord mission takes about a
-minute of wall time.
+GCS (embedded Zenoh router, tlog, MAVLink out), the radio relay at 5 % loss, three oceano SITL
+boats and one stock (standard-only) SITL boat, three console processes and a late one; a pymavlink
+client listens on MAVLink out. The GCS drives the stock boat (system 4) through MAVSDK on a second
+link of kind ``standard`` (behind its own ``oceano link`` relay, 5 % loss), the oceano boats over
+the dialect. The run is sped up 10x on every clock (boats, GCS, radio baud), so the Limfjord
+mission takes about a minute of wall time. One demo serves both fleets' tests: a second demo
+process tree (the mixed fleet had its own) cost the suite a minute and a half.
 """
 
 from __future__ import annotations
@@ -29,9 +32,10 @@ def demo(tmp_path_factory):
     with mavlink_listener() as (port, seen):
         cfg = DemoConfig(
             boats=3,
+            standard_boats=1,
             loss=0.05,
             speed=10.0,
-            duration_s=900.0,
+            duration_s=2400.0,
             out=out,
             consoles=3,
             zenoh_port=free_tcp_port(),
@@ -41,9 +45,14 @@ def demo(tmp_path_factory):
     return cfg, summary, seen
 
 
+OCEANO, STANDARD = ("1", "2", "3"), "4"  # the boats' system ids, by kind
+
+
 def test_every_boat_finishes_and_fusion_beats_raw_gnss(demo) -> None:
     _cfg, summary, _ = demo
-    for sysid in ("1", "2", "3"):
+    assert {summary["boats"][s]["kind"] for s in OCEANO} == {"oceano"}
+    assert summary["boats"][STANDARD]["kind"] == "standard"
+    for sysid in (*OCEANO, STANDARD):
         b = summary["boats"][sysid]
         assert b["finished"], (sysid, b)
         assert b["fused_rmse_m"] < b["gnss_rmse_m"], (sysid, b)
@@ -56,7 +65,7 @@ def test_every_boat_finishes_and_fusion_beats_raw_gnss(demo) -> None:
 def test_every_console_receives_every_boat_at_90_percent(demo) -> None:
     _, summary, _ = demo
     published = summary["published_states"]
-    assert set(published) == {"1", "2", "3"}
+    assert set(published) == {*OCEANO, STANDARD}
     assert len(summary["consoles"]) == 3
     for name, counts in summary["consoles"].items():
         for sysid, n in published.items():
@@ -72,7 +81,7 @@ def test_a_late_console_gets_every_boats_latest_state_at_once(demo) -> None:
         if line.startswith("{")
     ]
     keys = {rec["key"] for rec in lines if rec.get("key", "").endswith("/state")}
-    assert keys == {f"oceano/demo/vessel/{s}/state" for s in (1, 2, 3)}
+    assert keys == {f"oceano/demo/vessel/{s}/state" for s in (1, 2, 3, 4)}
 
 
 def test_mavlink_out_shows_one_system_per_boat_at_the_fused_position(demo) -> None:
@@ -82,13 +91,13 @@ def test_mavlink_out_shows_one_system_per_boat_at_the_fused_position(demo) -> No
         for s, msgs in seen.items()
         if any(m.get_type() == "HEARTBEAT" and m.type == mav.MAV_TYPE_SURFACE_BOAT for m in msgs)
     }
-    assert boats == {1, 2, 3}
+    assert boats == {1, 2, 3, 4}
     states = {}
     for line in (cfg.out / "states.jsonl").read_text().splitlines():
         p = json.loads(line)
         if p["schema"] == "oceano.state/1":
             states[p["sysid"]] = p
-    for s in (1, 2, 3):
+    for s in (1, 2, 3, 4):
         gpi = [m for m in seen[s] if m.get_type() == "GLOBAL_POSITION_INT"][-1]
         # MAVLink out runs at 2 Hz of GCS time: the last one is within a few metres of the last
         # state.
@@ -112,3 +121,25 @@ def test_replaying_the_tlog_reproduces_the_fused_states(demo) -> None:
         assert [p["t_s"] for p in mine] == [p["t_s"] for p in again], sysid
         for a, b in zip(mine, again):
             assert abs(a["x_m"] - b["x_m"]) <= 2e-3 and abs(a["y_m"] - b["y_m"]) <= 2e-3
+
+
+def test_the_stock_boat_is_fused_from_its_raw_fixes_and_flies_decimated_windows(demo) -> None:
+    _, summary, _ = demo
+    std = summary["boats"][STANDARD]
+    # Fused against the receiver's raw fixes, from its GPS_RAW_INT (its GLOBAL_POSITION_INT is its
+    # own filter's estimate, which the fused track matches within a quarter).
+    assert std["fused_rmse_m"] < 1.25 * std["reported_rmse_m"], std
+    # Its mission went up in decimated windows, not one item per sub-waypoint.
+    up = std["uplink"]
+    assert up["windows_acked"] >= 3 and up["mission_items_sent"] < 0.5 * up["waypoints"] * 10
+
+
+def test_the_standard_channel_costs_what_the_budget_says(demo) -> None:
+    _, summary, _ = demo
+    from dialect.budget import LinkParams, standard_boat
+
+    std = summary["link_std"]
+    per_s = (
+        std["per_side"]["boats"]["sent"] and std["throughput_bytes_per_s"]
+    )  # simulated s already
+    assert per_s == pytest.approx(standard_boat(LinkParams()).bytes_per_boat_s, rel=0.35)
