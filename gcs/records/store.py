@@ -45,211 +45,59 @@ progress row per vessel), a vessel silent for ``[admission] retention_s`` is del
 past ``wal_max_bytes`` (1 MiB), so it stays near that size plus one transaction instead of
 SQLite's own 1000 pages (4 MiB) plus ``journal_size_limit``. The checkpoint never waits: a
 reader holding an older snapshot makes it busy (counted), and the next write tries again.
+
+What the file holds and what a valid row is (the header, the tables of each schema version, the
+row checks and codecs) is :mod:`gcs.records.store_schema`, which does no I/O; this module is the
+connection: opening, adopting or setting aside a file, the transactions, the checkpoints.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 import sqlite3
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-import numpy as np
-
 from dialect.wrap import next_id
 
-from ..core.linkplan import plan_from_record, plan_record
 from ..core.records import ChannelRecord, PathRecord, VesselRecord
-from ..errors import LinkPlanError, StoreError
-from ..vessel_id import VesselIdError, check, check_network
+from ..errors import StoreError
 from .lograte import RateLimitedLog
+from .store_schema import (
+    APPLICATION_ID,
+    CHANNEL_TABLE,
+    MAX_CHANNEL_DOC,
+    MAX_PATH_ID,
+    MAX_SURVEY_DOC,
+    SCHEMA,
+    SCHEMA_VERSION,
+    SURVEY_TABLE,
+    TABLES,
+    TABLES_1,
+    InvalidRow,
+    channel_doc,
+    channel_row,
+    check_path_row,
+    check_record,
+    check_vessel_row,
+    int_field,
+    json_object,
+    points_blob,
+    points_from_blob,
+    survey_row,
+)
 
 __all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "Store", "StoreError"]
 
 log = logging.getLogger("oceano.gcs.store")
 
-APPLICATION_ID = 0x4F43_4E4F  # "OCNO" in the SQLite header: this file is an Oceano GCS state DB
-SCHEMA_VERSION = 2  # 1: vessel and path tables only (no header); 2: + meta, application_id
-MAX_PATH_ID = 65535  # the wire's uint16, 0 excluded
 WAL_MAX_BYTES = 1 << 20  # checkpoint (TRUNCATE) once the WAL is past this after a write
 BUSY_TIMEOUT_MS = 5000  # sqlite3.connect's default, restored after a checkpoint
 CLOSE_BUSY_MS = 500  # how long close waits for a reader before it leaves the file in WAL mode
 _SQLITE_MAGIC = b"SQLite format 3\x00"
-_TABLES_1 = {
-    "vessel": ("sysid", "kind", "next_path_id", "estimate"),
-    "path": ("sysid", "path_id", "points", "held_first", "held_end", "current_index", "payload"),
-}
-_TABLES = _TABLES_1 | {
-    "progress": ("sysid", "path_id", "held_first", "held_end", "current_index"),
-    "meta": ("key", "value"),
-}
-
-# Column ``sysid`` holds the vessel id (gcs.vessel_id): the system id itself on network 0, which
-# is what files written before networks existed hold.
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS vessel (
-    sysid INTEGER PRIMARY KEY,
-    kind TEXT NOT NULL,
-    next_path_id INTEGER NOT NULL,
-    estimate TEXT
-);
-CREATE TABLE IF NOT EXISTS path (
-    sysid INTEGER PRIMARY KEY REFERENCES vessel(sysid),
-    path_id INTEGER NOT NULL,
-    points BLOB NOT NULL,
-    held_first INTEGER NOT NULL,
-    held_end INTEGER NOT NULL,
-    current_index INTEGER NOT NULL,
-    payload TEXT NOT NULL
-);
--- Progress apart from the points: SQLite rewrites a whole row (its overflow pages: megabytes
--- for a long path) to update one column of it. Overrides the path row's indices when present.
-CREATE TABLE IF NOT EXISTS progress (
-    sysid INTEGER PRIMARY KEY REFERENCES path(sysid),
-    path_id INTEGER NOT NULL,
-    held_first INTEGER NOT NULL,
-    held_end INTEGER NOT NULL,
-    current_index INTEGER NOT NULL
-);
-CREATE TABLE IF NOT EXISTS meta (
-    key TEXT PRIMARY KEY,
-    value NOT NULL
-);
-"""
-# Fleet surveys (gcs.survey): one JSON record per survey id. Added to a schema-2 file when it is
-# opened (a file without it simply has no survey), so it needs no new schema version.
-SURVEY_TABLE = "CREATE TABLE IF NOT EXISTS survey (id TEXT PRIMARY KEY, doc TEXT NOT NULL)"
-SURVEY_RECORD_SCHEMA = "oceano.survey-state/1"
-MAX_SURVEY_DOC = 64 * 1024 * 1024
-# Each network's link plan and which plan each of its boats acknowledged (gcs.core.durability): a
-# restarted GCS runs the plan its boats still keep to. Added like the survey table (a file
-# without it restarts with no plan, as before it existed).
-CHANNEL_TABLE = (
-    "CREATE TABLE IF NOT EXISTS channel (network INTEGER PRIMARY KEY, doc TEXT NOT NULL)"
-)
-CHANNEL_RECORD_SCHEMA = "oceano.channel-state/1"
-MAX_CHANNEL_DOC = 1024 * 1024
-
-
-class _Invalid(ValueError):
-    """One field of one row is not valid (the caller names the table and row)."""
-
-
-def _int(name: str, value: object, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise _Invalid(f"{name} = {value!r}: expected an integer in {lo}..{hi}")
-    return value
-
-
-def _json_object(name: str, text: object) -> dict:
-    if not isinstance(text, str):
-        raise _Invalid(f"{name}: expected JSON text, got {type(text).__name__}")
-    try:
-        value = json.loads(text)
-    except ValueError as exc:
-        raise _Invalid(f"{name}: not JSON ({exc})") from None
-    if not isinstance(value, dict):
-        raise _Invalid(f"{name}: expected a JSON object, got {type(value).__name__}")
-    return value
-
-
-def _points(blob: object) -> np.ndarray:
-    if not isinstance(blob, bytes) or not blob or len(blob) % 24:
-        n = len(blob) if isinstance(blob, bytes) else type(blob).__name__
-        raise _Invalid(
-            f"points: expected a non-empty blob of (x, y, speed) float64 triples, got {n} bytes"
-        )
-    pts = np.frombuffer(blob, dtype="<f8").reshape(-1, 3)
-    if not np.isfinite(pts).all():
-        raise _Invalid(
-            f"points: {int((~np.isfinite(pts)).any(axis=1).sum())} of {len(pts)} are not finite"
-        )
-    return pts.copy()
-
-
-def _check_vessel(vid: object, kind: object, next_pid: object) -> None:
-    try:
-        check(vid)
-    except VesselIdError as exc:
-        raise _Invalid(str(exc)) from None
-    if not isinstance(kind, str) or not 0 < len(kind) <= 32:
-        raise _Invalid(f"kind = {kind!r}: expected a name of 1..32 characters")
-    _int("next_path_id", next_pid, 1, MAX_PATH_ID)
-
-
-def _check_path(
-    path_id: object, n: int, first: object, end: object, cur: object, payload: dict
-) -> None:
-    _int("path_id", path_id, 1, MAX_PATH_ID)
-    held_first = _int("held_first", first, 0, n)
-    _int("held_end", end, held_first, n)
-    _int("current_index", cur, 0, n - 1)
-    if payload.get("path_id", path_id) != path_id:
-        raise _Invalid(
-            f"payload.path_id = {payload['path_id']!r} but the row's path_id is {path_id}"
-        )
-
-
-def _survey_row(sid: object, doc: object) -> dict:
-    if not isinstance(sid, str) or not 0 < len(sid) <= 64 or any(c in sid for c in "/*$?#"):
-        raise _Invalid(f"id = {sid!r}: expected 1..64 characters, none of '/*$?#'")
-    body = _json_object("doc", doc)
-    if body.get("schema") != SURVEY_RECORD_SCHEMA or body.get("id") != sid:
-        raise _Invalid(f"doc: expected schema {SURVEY_RECORD_SCHEMA!r} and id {sid!r}")
-    return body
-
-
-def _channel_row(network: object, doc: object) -> ChannelRecord:
-    body = _json_object("doc", doc)
-    if body.get("schema") != CHANNEL_RECORD_SCHEMA or body.get("network") != network:
-        raise _Invalid(f"doc: expected schema {CHANNEL_RECORD_SCHEMA!r} and network {network!r}")
-    try:
-        net = check_network(network)
-        plan = plan_from_record(body.get("plan"))
-    except (VesselIdError, LinkPlanError) as exc:
-        raise _Invalid(str(exc)) from None
-    acked = body.get("acked")
-    if not isinstance(acked, dict) or len(acked) > 254:
-        raise _Invalid("acked: expected an object of at most 254 system id -> plan id")
-    out = {}
-    for k, v in acked.items():
-        if not (k.isdigit() and 1 <= int(k) <= 254):
-            raise _Invalid(f"acked: system id {k!r}: expected 1..254")
-        out[int(k)] = _int(f"acked[{k}]", v, 1, MAX_PATH_ID)
-    held, origin = body.get("origin_held", []), body.get("origin")
-    if not (isinstance(held, list) and len(held) <= 254):
-        raise _Invalid("origin_held: expected a list of at most 254 system ids")
-    held = tuple(_int("origin_held", s, 1, 254) for s in held)
-    if origin is not None and not (
-        isinstance(origin, list)
-        and len(origin) == 2
-        and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-            for x in origin
-        )
-        and abs(origin[0]) <= 90
-        and abs(origin[1]) <= 180
-    ):
-        raise _Invalid(f"origin = {origin!r}: expected [latitude, longitude] in degrees")
-    return ChannelRecord(
-        net, plan, out, held, None if origin is None else (float(origin[0]), float(origin[1]))
-    )
-
-
-def channel_doc(record: ChannelRecord) -> dict:
-    """The JSON object a :class:`ChannelRecord` is stored as."""
-    return {
-        "schema": CHANNEL_RECORD_SCHEMA,
-        "network": record.network,
-        "plan": plan_record(record.plan),
-        "acked": {str(s): p for s, p in sorted(record.acked.items())},
-        "origin_held": list(record.origin_held),
-        "origin": None if record.origin is None else list(record.origin),
-    }
 
 
 class Store:
@@ -347,15 +195,15 @@ class Store:
                     raise self._fail(
                         f"schema version {version} is newer than this GCS reads ({SCHEMA_VERSION})"
                     )
-                if version < SCHEMA_VERSION or not tables >= set(_TABLES):
+                if version < SCHEMA_VERSION or not tables >= set(TABLES):
                     raise self._fail(
                         f"oceano state DB with schema version {version} and tables "
                         f"{sorted(tables)}: expected version {SCHEMA_VERSION} with "
-                        f"{sorted(_TABLES)}"
+                        f"{sorted(TABLES)}"
                     )
-                self._check_columns(_TABLES)
-            elif app_id == 0 and version == 0 and tables == set(_TABLES_1):
-                self._check_columns(_TABLES_1)  # schema 1, before the header: ours, adopted below
+                self._check_columns(TABLES)
+            elif app_id == 0 and version == 0 and tables == set(TABLES_1):
+                self._check_columns(TABLES_1)  # schema 1, before the header: ours, adopted below
                 mark = self._db.execute("SELECT MAX(next_path_id) FROM vessel").fetchone()[0]
                 self._create(max(1, mark or 1))
                 log.info(
@@ -411,17 +259,17 @@ class Store:
         assert self._db is not None
         meta = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
         try:
-            self._mark = _int("path_id_mark", meta.get("path_id_mark"), 1, MAX_PATH_ID)
-        except _Invalid as exc:
+            self._mark = int_field("path_id_mark", meta.get("path_id_mark"), 1, MAX_PATH_ID)
+        except InvalidRow as exc:
             raise self._fail(f"table meta, key path_id_mark: {exc}") from None
         vessels: dict[int, tuple] = {}
         for rowid, vid, kind, next_pid, est in self._db.execute(
             "SELECT rowid, sysid, kind, next_path_id, estimate FROM vessel ORDER BY sysid"
         ):
             try:
-                _check_vessel(vid, kind, next_pid)
-                estimate = None if est is None else _json_object("estimate", est)
-            except _Invalid as exc:
+                check_vessel_row(vid, kind, next_pid)
+                estimate = None if est is None else json_object("estimate", est)
+            except InvalidRow as exc:
                 raise self._fail(f"table vessel, row {rowid} (vessel {vid!r}): {exc}") from None
             vessels[vid] = (kind, next_pid, estimate)
         progress = {
@@ -438,19 +286,19 @@ class Store:
             where = f"table path, row {rowid} (vessel {vid!r})"
             try:
                 if vid not in vessels:
-                    raise _Invalid("no row of this vessel in table vessel")
-                pts = _points(blob)
-                body = _json_object("payload", payload)
-                _check_path(pid, len(pts), first, end, cur, body)
+                    raise InvalidRow("no row of this vessel in table vessel")
+                pts = points_from_blob(blob)
+                body = json_object("payload", payload)
+                check_path_row(pid, len(pts), first, end, cur, body)
                 if vid in progress:
                     prow, _, ppid, first, end, cur = progress.pop(vid)
                     where = f"table progress, row {prow} (vessel {vid!r})"
                     if ppid != pid:
-                        raise _Invalid(
+                        raise InvalidRow(
                             f"path_id = {ppid!r} but table path holds path {pid} of this vessel"
                         )
-                    _check_path(pid, len(pts), first, end, cur, body)
-            except _Invalid as exc:
+                    check_path_row(pid, len(pts), first, end, cur, body)
+            except InvalidRow as exc:
                 raise self._fail(f"{where}: {exc}") from None
             paths[vid] = PathRecord(pid, pts, first, end, cur, body)
         for prow, vid, *_ in progress.values():
@@ -467,11 +315,11 @@ class Store:
         out = {}
         for rowid, sid, doc in self._db.execute("SELECT rowid, id, doc FROM survey ORDER BY id"):
             try:
-                _survey_row(
+                survey_row(
                     sid, doc if isinstance(doc, str) and len(doc) <= MAX_SURVEY_DOC else None
                 )
                 out[sid] = json.loads(doc)
-            except _Invalid as exc:
+            except InvalidRow as exc:
                 raise self._fail(f"table survey, row {rowid} (survey {sid!r}): {exc}") from None
         return out
 
@@ -483,11 +331,11 @@ class Store:
         ):
             try:
                 out.append(
-                    _channel_row(
+                    channel_row(
                         net, doc if isinstance(doc, str) and len(doc) <= MAX_CHANNEL_DOC else None
                     )
                 )
-            except _Invalid as exc:
+            except InvalidRow as exc:
                 raise self._fail(f"table channel, row {rowid} (network {net!r}): {exc}") from None
         return out
 
@@ -539,8 +387,8 @@ class Store:
         for r in records:
             text = json.dumps(channel_doc(r), separators=(",", ":"))
             try:
-                _channel_row(r.network, text)
-            except _Invalid as exc:
+                channel_row(r.network, text)
+            except InvalidRow as exc:
                 self.rejected += 1
                 self.last_error = f"network {r.network} plan not saved: {exc}"
                 log.error("state DB %s: %s", self.path, self.last_error)
@@ -556,8 +404,8 @@ class Store:
         for sid, doc in docs.items():
             try:
                 text = json.dumps(doc, separators=(",", ":"))
-                _survey_row(sid, text if len(text) <= MAX_SURVEY_DOC else None)
-            except (_Invalid, TypeError, ValueError) as exc:
+                survey_row(sid, text if len(text) <= MAX_SURVEY_DOC else None)
+            except (InvalidRow, TypeError, ValueError) as exc:
                 self.rejected += 1
                 self.last_error = f"survey {sid!r} not saved: {exc}"
                 log.error(
@@ -611,19 +459,8 @@ class Store:
     # ------------------------------------------------------------------ writing
     def _valid(self, v: VesselRecord) -> bool:
         try:
-            _check_vessel(v.vid, v.kind, v.next_path_id)
-            if v.estimate is not None and not isinstance(v.estimate, dict):
-                raise _Invalid(f"estimate: expected a dict, got {type(v.estimate).__name__}")
-            if v.path is not None:
-                p = v.path
-                if not isinstance(p.payload, dict):
-                    raise _Invalid(f"payload: expected a dict, got {type(p.payload).__name__}")
-                if np.shape(p.points)[1:] != (3,) or len(p.points) < 1:
-                    raise _Invalid(f"points: expected shape (M, 3), got {np.shape(p.points)}")
-                _check_path(
-                    p.path_id, len(p.points), p.held_first, p.held_end, p.current_index, p.payload
-                )
-        except _Invalid as exc:
+            check_record(v)
+        except InvalidRow as exc:
             self.rejected += 1
             self.last_error = f"vessel {v.vid!r} not saved: {exc}"
             if self._rejected_logged.get(v.vid) != str(
@@ -681,7 +518,7 @@ class Store:
                         (
                             v.vid,
                             p.path_id,
-                            np.ascontiguousarray(p.points, dtype="<f8").tobytes(),
+                            points_blob(p.points),
                             p.held_first,
                             p.held_end,
                             p.current_index,
