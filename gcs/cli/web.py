@@ -137,11 +137,12 @@ def _listen_error(exc: OSError, listen: str) -> str | None:
 
 def run(args: argparse.Namespace) -> int:
     import asyncio
-    import signal
     import sys
+    import time
     from pathlib import Path
 
     from gcs.bus import BusError
+    from gcs.cli._stop import StopReason, stop_words
     from gcs.errors import GcsError
     from gcs.operator.web.guard import allowed_hosts, read_accounts, read_token_file
     from gcs.operator.web.run import WebOptions, serve
@@ -201,15 +202,16 @@ def run(args: argparse.Namespace) -> int:
         anonymous_read=args.anonymous_read,
     )
 
+    reason = StopReason()
+
     async def main() -> dict:
         stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, stop.set)
+        reason.install(asyncio.get_running_loop(), stop.set)
         return await serve(
             opts, lambda url: print(f"oceano web: fleet {args.fleet!r} at {url}", flush=True), stop
         )
 
+    start = time.monotonic()
     try:
         stats = asyncio.run(main())
     except (BusError, GcsError, OSError) as exc:
@@ -223,9 +225,12 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if chart is not None:
             chart.close()
+    after = f"{time.monotonic() - start:.0f} s"
+    said = stop_words(reason.why, (), after)  # it writes no file: the line names none
     print(
-        f"oceano web: stopped; {stats.get('connections', 0)} browser connection(s), "
+        f"oceano web: {said}; {stats.get('connections', 0)} browser connection(s), "
         f"{stats.get('frames', 0)} frames sent",
         file=sys.stderr,
+        flush=True,
     )
     return 0

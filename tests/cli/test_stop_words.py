@@ -194,6 +194,19 @@ def test_the_console_says_why_it_stopped(tmp_path) -> None:
     )
 
 
+def test_web_says_why_it_stopped(tmp_path) -> None:
+    states, err, out = tmp_path / "states.jsonl", tmp_path / "web.err", tmp_path / "web.out"
+    states.write_text("")  # a replay of nothing: no router needed, the server still serves
+    args = ["--replay", str(states), "--listen", "127.0.0.1:0"]
+    with oceano_process("web", *args, log=out, err=err) as web:
+        wait_until(lambda: " at http://" in _text(out), "the web's URL", [web], timeout_s=WAIT_S)
+        assert _stopped(web, signal.SIGTERM) == 0
+    assert re.fullmatch(
+        r"oceano web: stopped by SIGTERM after \d+ s; 0 browser connection\(s\), 0 frames sent",
+        _text(err).splitlines()[-1],
+    ), _text(err)
+
+
 def test_sim_spreads_one_mission_onto_lanes_and_says_why_it_stopped(tmp_path) -> None:
     mission, truth = tmp_path / "m.toml", tmp_path / "truth.npz"
     mission.write_text(leg_mission((0.0, 0.0), (400.0, 0.0)))  # east: the lanes lie north
