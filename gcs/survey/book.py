@@ -31,15 +31,16 @@ survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for fu
   them lack compliant data, its holidays the stretches along it of cells without.
 - **Infill** is planned over the holidays themselves (:meth:`plan_infill`): the surveyable cells
   without compliant data, less those *held* (the cells of a line, or of an infill line, whose owner
-  is still sailing its route: its cells are still on their way over the radio, and its owner may
-  yet pass them), grouped 8-connected; each group gets lines along the survey's heading with nadir
-  over it (:func:`planner.survey_area.holiday_lines`), clipped to the sailable water. A group of
-  fewer than :data:`MIN_INFILL_CELLS` cells is *too small* (a lone cell a flag or a thin swath edge
-  left: sailing for it costs two turns and rarely mends it); one that yields no sailable line is
-  *unreachable*; a cell infilled in :data:`MAX_INFILL_TRIES` rounds and still not compliant (the
-  radio lost its summaries each time, or its data stay inconsistent) is *abandoned*. All three are
-  counted in :attr:`infill_stats` (as of the last plan) and stay holidays in the report; none is
-  sailed for (the first two are judged again at each plan: a holiday grows, or merges).
+  is still sailing its route: its cells are still on their way over the radio, and its owner may yet
+  pass them), grouped 8-connected; each group gets lines along the survey's heading with nadir over
+  it (:func:`planner.survey_area.holiday_lines`), clipped to the sailable water. A group of fewer
+  than :data:`~gcs.survey.infill.MIN_INFILL_CELLS` cells is *too small* (a lone cell a flag or a
+  thin swath edge left: sailing for it costs two turns and rarely mends it); one that yields no
+  sailable line is *unreachable*; a cell infilled in :data:`MAX_INFILL_TRIES` rounds and still not
+  compliant (the radio lost its summaries each time, or its data stay inconsistent) is *abandoned*.
+  All three are counted in :attr:`infill_stats` (as of the last plan) and stay holidays in the
+  report; none is sailed for (the first two are judged again at each plan: a holiday grows, or
+  merges).
 - :meth:`allocate_infill` gives the infill, at most :data:`MAX_INFILL_LINES_PER_BOAT` lines a
   boat (largest holidays first), to the *idle* boats named only, by the planner's makespan
   allocation, and never touches a busy boat's route. :meth:`allocate` (the first plan, a boat
@@ -55,14 +56,21 @@ survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for fu
   route (lines reallocated) does not reset it; only more lines given lower it.
 
 A survey without a sounding (stock boats without a sonar) keeps the track-based coverage above.
+
+**Where it lives.** This module is the book's decisions: allocation and reallocation, which
+holidays are infilled, progress and the completion rule. What was sailed (tracks, footprint,
+grid, the lines' states and the coverage figures) is kept by its collaborator
+:class:`~gcs.survey.coverage.SurveyCoverage` (``SurveyBook.cover``), which the book feeds and
+reads through :meth:`~SurveyBook.observe`, :meth:`~SurveyBook.update` and the like; the infill's
+geometry (holiday cells to sailable lines) is the pure functions of :mod:`gcs.survey.infill`.
+``Line``, ``LINE_STATES`` and the track constants are re-exported here.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Collection, Mapping
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
@@ -71,59 +79,37 @@ from shapely.geometry import Polygon
 
 from planner.limits import VehicleLimits
 from planner.survey_alloc import Boat, SurveyPlan, allocate
-from planner.survey_area import MIN_LINE_M, Region, SurveyLines, holiday_lines, run_out_m
-from planner.survey_cover import cross_track_stats, line_cells, line_coverage, swath_footprint
+from planner.survey_area import MIN_LINE_M, Region, SurveyLines, run_out_m
 
-from ..errors import GridError, SurveyError
-from .grid import LiveGrid
+from ..errors import SurveyError
+from .coverage import (
+    DONE_HOLIDAY_FRACTION,
+    LINE_STATES,
+    MAX_TRACK_POINTS,
+    TRACK_STEP_M,
+    Line,
+    SurveyCoverage,
+)
+from .grid import GridLayers, LiveGrid
+from .infill import (
+    MIN_REQUEUE_M,
+    REQUEUE_EXTEND_M,
+    holiday_rows,
+    merge_close,
+    sailable_spans,
+)
 from .s44 import s44_order
 
-LINE_STATES = ("pending", "running", "partial", "done")
 #: Sub-lines re-queued keep this clearance from the shore and exclusion zones (half the planner's
 #: default: what the first plan's lines may reach), m.
 SAILABLE_CLEARANCE_M = 2.0
-#: Track decimation: a point is kept once the boat is this far from the last kept one, m.
-TRACK_STEP_M = 1.0
-#: Bound on each boat's stored track (a 400 km survey line budget at 1 m steps).
-MAX_TRACK_POINTS = 400_000
-#: A line is done when its holidays add up to less than this fraction of its cell.
-DONE_HOLIDAY_FRACTION = 0.005
-#: A holiday shorter than this along its line is not worth a line of its own, m: the coverage of a
-#: track is judged straight over 15 m chords, so a shorter re-run between two turns would map
-#: nothing and be re-queued for ever. It stays a holiday in the report.
-MIN_REQUEUE_M = 15.0
-#: A re-queued stretch is sailed this much longer at each end (within its line), m, so that its
-#: straight run is long enough to be seen straight and its swath overlaps what is mapped.
-REQUEUE_EXTEND_M = 10.0
-#: A fused track maps while it turns less than this, 1/m (a 100 m radius): looser than the plan's
-#: threshold, since 0.3 m of position noise over the 10 m chords reads as ~0.004 1/m of curvature.
-TRACK_MAX_CURVATURE_1PM = 0.01
-#: Track points kept before the new ones when the footprint is extended (the curvature estimate
-#: looks 10 m back), so a straight run crossing two updates maps without a seam.
-CONTEXT_POINTS = 16
 #: The clearance from the shore the planner's transits keep (planner.survey_alloc.allocate), m.
 TRANSIT_CLEARANCE_M = 2.0
-#: A holiday of fewer cells than this is too small to sail for (counted, reported).
-MIN_INFILL_CELLS = 2
 #: A cell infilled this many times and still without compliant data is abandoned (counted).
 MAX_INFILL_TRIES = 3
 #: One round of infill gives a boat at most this many lines (largest holidays first): the rest
 #: waits for the next round, when the grid has what these lines mapped.
 MAX_INFILL_LINES_PER_BOAT = 4
-
-
-@dataclass
-class Line:
-    """One survey line: id, ends (local ENU, m), owner and place in its order, state, figures."""
-
-    line_id: str
-    xy_m: np.ndarray  # (2, 2)
-    vessel: int | None = None
-    order: int = -1
-    state: str = "pending"
-    covered: float = 0.0
-    holidays_m: tuple[tuple[float, float], ...] = ()
-    cross_track: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -166,31 +152,25 @@ class SurveyBook:
         self.lines = lines
         self.limits = limits
         self.book = {lid: Line(lid, lines.xy_m[i].copy()) for i, lid in enumerate(lines.ids)}
-        self._cells = line_cells(lines, area)
         self._sailable = water.buffer(-(run_out_m(limits) + SAILABLE_CLEARANCE_M * 0.5))
-        self._index = lines.index()
-        self.tracks: dict[int, list[tuple[float, float]]] = {}
-        self._fresh: dict[
-            int, int
-        ] = {}  # vessel -> index of its first point not yet in the footprint
-        self.footprint: Region | Polygon = Polygon()
-        self.position: dict[int, tuple[float, float]] = {}
         self.boats: set[int] = set()  # the boats that have lines now
         self.reallocations = 0
-        self.stats = {"positions": 0, "refused_positions": 0, "updates": 0, "refused_cells": 0}
         self.order = s44_order(order).name
         if not (isinstance(target_coverage, (int, float)) and 0.0 < float(target_coverage) <= 1.0):
             raise SurveyError(f"survey target_coverage = {target_coverage!r}: expected (0, 1]")
         self.target_coverage = float(target_coverage)
-        #: The live bathymetry grid, made on the first soundings (their lattice's cell size).
-        self.grid: LiveGrid | None = None
-        self._grid_cells: list[tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
-        #: Where a sounder on the sailable water reaches: half a swath beyond it.
         #: Where infill lines may run: their run-outs stay inside the water the planner transits
         #: in (its clearance and 0.5 m more), so a route over them can always be planned.
         self._infill_water = water.buffer(-(run_out_m(limits) + TRANSIT_CLEARANCE_M + 0.5))
-        self._reach = self._infill_water.buffer(0.5 * lines.swath_m).intersection(area)
-        self._surveyable: np.ndarray | None = None  # over the grid's layers
+        #: What was sailed: tracks, footprint, grid and the lines' states (where a sounder on the
+        #: sailable water reaches: half a swath beyond where infill may run).
+        self.cover = SurveyCoverage(
+            area,
+            self._infill_water.buffer(0.5 * lines.swath_m).intersection(area),
+            lines,
+            self.book,
+            self.order,
+        )
         #: Where the planner's transits may start: the water less its clearance (2 m) and 1 m.
         self._transit_water = water.buffer(-(TRANSIT_CLEARANCE_M + 1.0))
         #: Infill lines given (ids ``i001``...): owner, order, state ``running`` or ``done``.
@@ -208,6 +188,71 @@ class SurveyBook:
         #: Cell ``(i, j)`` → the rounds of infill given over it.
         self.infill_tries: dict[tuple[int, int], int] = {}
         self._planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # plan id -> its cells
+
+    # ------------------------------------------------------------- what was sailed
+    # SurveyCoverage keeps it (gcs.survey.coverage); the book reads and feeds it through these.
+    @property
+    def tracks(self) -> dict[int, list[tuple[float, float]]]:
+        """Each boat's decimated fused track (local ENU, m)."""
+        return self.cover.tracks
+
+    @property
+    def position(self) -> dict[int, tuple[float, float]]:
+        """Each boat's last fused position (local ENU, m)."""
+        return self.cover.position
+
+    @property
+    def footprint(self) -> Region | Polygon:
+        """The tracks' swath footprint (local ENU, m), turns excluded."""
+        return self.cover.footprint
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """Positions and cells taken and refused, updates."""
+        return self.cover.stats
+
+    @property
+    def grid(self) -> LiveGrid | None:
+        """The live bathymetry grid, made on the first soundings (their lattice's cell size)."""
+        return self.cover.grid
+
+    @grid.setter
+    def grid(self, grid: LiveGrid | None) -> None:
+        self.cover.grid = grid
+
+    @property
+    def by_data(self) -> bool:
+        """Whether the grid decides coverage: it has data and the order asks for full coverage."""
+        return self.cover.by_data
+
+    def observe(self, vid: int, x_m: float, y_m: float) -> None:
+        """A fused position of boat ``vid`` (local ENU, m): :meth:`SurveyCoverage.observe`."""
+        self.cover.observe(vid, x_m, y_m)
+
+    def add_soundings(self, report, horizontal_sigma_m: float) -> int:
+        """A vessel's cell summaries for the grid: :meth:`SurveyCoverage.add_soundings`."""
+        return self.cover.add_soundings(report, horizontal_sigma_m)
+
+    def update(self) -> list[str]:
+        """The footprint and the lines' states from what is new (:meth:`SurveyCoverage.update`);
+        the ids of the lines that changed."""
+        return self.cover.update()
+
+    def coverage(self) -> float:
+        """Covered share of the area (0..1): :meth:`SurveyCoverage.coverage`."""
+        return self.cover.coverage()
+
+    def surveyable(self, lay: GridLayers) -> np.ndarray:
+        """The surveyable cells over the grid's ``lay``: :meth:`SurveyCoverage.surveyable`."""
+        return self.cover.surveyable(lay)
+
+    def surveyable_coverage(self) -> float:
+        """Compliant share of the surveyable cells: :meth:`SurveyCoverage.surveyable_coverage`."""
+        return self.cover.surveyable_coverage()
+
+    def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
+        """Uncovered parts of the area larger than ``min_m2``: :meth:`SurveyCoverage.holidays`."""
+        return self.cover.holidays(min_m2)
 
     # ------------------------------------------------------------- allocation
     def remaining(self) -> SurveyLines | None:
@@ -242,7 +287,7 @@ class SurveyBook:
                 s0, s1 = max(0.0, s0 - REQUEUE_EXTEND_M), min(length, s1 + REQUEUE_EXTEND_M)
                 # only what a boat can reach: the part of the holiday in the sailable water (a
                 # holiday by an exclusion zone, inside the run-out it needs, stays a holiday)
-                for p0, p1 in self._sailable_spans(a + s0 * u, a + s1 * u):
+                for p0, p1 in sailable_spans(a + s0 * u, a + s1 * u, self._sailable):
                     if float(np.hypot(*(p1 - p0))) < max(MIN_REQUEUE_M, MIN_LINE_M):
                         continue
                     n += 1
@@ -283,28 +328,11 @@ class SurveyBook:
         )
 
     # ------------------------------------------------------------- infill
-    def surveyable(self, lay) -> np.ndarray:
-        """The surveyable cells (module docstring) over the grid's ``lay`` (GridLayers)."""
-        if self._surveyable is None or self._surveyable.shape != lay.in_area.shape:
-            x, y = np.meshgrid(lay.x_m(), lay.y_m())
-            self._surveyable = lay.in_area & shapely.contains_xy(self._reach, x, y)
-        return self._surveyable
-
-    def surveyable_coverage(self) -> float:
-        """Compliant share of the surveyable cells (0..1; the footprint's share without data)."""
-        if not self.by_data:
-            return self.coverage()
-        assert self.grid is not None
-        lay = self.grid.layers()
-        surv = self.surveyable(lay)
-        n = int(surv.sum())
-        return float((lay.ok & surv).sum() / n) if n else 1.0
-
     def _held(self, busy: set[int], skip: Collection[str] = ()) -> Region | Polygon:
         """Where cells are held (module docstring): the cells of the lines (not done) and infill
         lines (running) of the ``busy`` boats, and of the lines ``skip``."""
         parts = [
-            self._cells[self._index[lid]]
+            self.cover.cells[self.cover.index[lid]]
             for lid, ln in self.book.items()
             if lid in skip or (ln.state != "done" and ln.vessel in busy)
         ]
@@ -323,8 +351,6 @@ class SurveyBook:
         counts of too small, unreachable and abandoned holidays in :attr:`infill_stats`."""
         if not self.by_data:
             return None
-        from scipy import ndimage
-
         assert self.grid is not None
         lay = self.grid.layers()
         c = lay.cell_m
@@ -341,53 +367,17 @@ class SurveyBook:
                 drop[k] = True
                 abandoned += 1
         bad[rows[drop], cols[drop]] = False
-        labels, count = ndimage.label(bad, structure=np.ones((3, 3), bool))
-        small = small_cells = unreachable = unreachable_cells = 0
-        rows_of: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        rows_of, counts = holiday_rows(bad, lay, self.lines, self._infill_water)
+        gap = 2.0 * run_out_m(self.limits)
         ids: list[str] = []
         xy: list[np.ndarray] = []
         planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        if count:
-            r_all, q_all = np.nonzero(labels)
-            lab_all = labels[r_all, q_all]
-            by = np.argsort(lab_all, kind="stable")
-            groups = np.split(by, np.flatnonzero(np.diff(lab_all[by])) + 1)
-            for g in sorted(groups, key=len, reverse=True):
-                r, q = r_all[g], q_all[g]
-                ci, cj = lay.i0 + q, lay.j0 + r
-                if len(r) < MIN_INFILL_CELLS:
-                    small, small_cells = small + 1, small_cells + len(r)
-                    continue
-                ends = holiday_lines(
-                    np.column_stack([(ci + 0.5) * c, (cj + 0.5) * c]),
-                    c,
-                    self.lines.heading_rad,
-                    self.lines.spacing_m,
-                    REQUEUE_EXTEND_M,
-                    MIN_REQUEUE_M,
-                )
-                got = [
-                    (p0, p1)
-                    for a, b in ends
-                    for p0, p1 in self._sailable_spans(a, b, self._infill_water)
-                    if float(np.hypot(*(p1 - p0))) >= MIN_REQUEUE_M
-                ]
-                if not got:  # no line a boat can sail maps it: reported, not sailed for
-                    unreachable, unreachable_cells = unreachable + 1, unreachable_cells + len(r)
-                    continue
-                rows_of += [(p0, p1, ci, cj) for p0, p1 in got]
-        for p0, p1, ci, cj in self._merge_close(rows_of):
+        for p0, p1, ci, cj in merge_close(rows_of, self.lines, gap, self._infill_water):
             lid = f"h{len(ids) + 1}"
             ids.append(lid)
             xy.append(np.stack([p0, p1]))
             planned[lid] = (ci, cj)
-        self.infill_stats.update(
-            too_small=small,
-            too_small_cells=small_cells,
-            unreachable=unreachable,
-            unreachable_cells=unreachable_cells,
-            abandoned_cells=abandoned,
-        )
+        self.infill_stats.update(counts, abandoned_cells=abandoned)
         if cap is not None:
             ids, xy = ids[:cap], xy[:cap]
         self._planned = {lid: planned[lid] for lid in ids}
@@ -406,52 +396,6 @@ class SurveyBook:
             self.lines.spacing_m,
             self.lines.heading_rad,
         )
-
-    def _merge_close(
-        self, rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
-    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-        """Infill lines less than half a spacing apart across whose stretches overlap or nearly
-        touch (less than two run-outs between them) become one, at their length-weighted mean
-        offset, over both stretches: two neighbouring holidays make one line, not two a boat
-        cannot turn between (the planner refuses a join shorter than its turns). Order kept (the
-        first of each merged set's place); the merged lines are clipped to the water again."""
-        h = self.lines.heading_rad
-        u, v = np.array([math.cos(h), math.sin(h)]), np.array([-math.sin(h), math.cos(h)])
-        gap = 2.0 * run_out_m(self.limits)
-        items: list[list[Any]] = []  # [offset across m, along from m, along to m, [ci], [cj]]
-        for p0, p1, ci, cj in rows:
-            a0, a1 = sorted((float(p0 @ u), float(p1 @ u)))
-            items.append([0.5 * float((p0 + p1) @ v), a0, a1, [ci], [cj]])
-        merged = True
-        while merged:
-            merged = False
-            for i in range(len(items)):
-                for j in range(i + 1, len(items)):
-                    n_i, a0i, a1i, _, _ = items[i]
-                    n_j, a0j, a1j, _, _ = items[j]
-                    if abs(n_i - n_j) < 0.5 * self.lines.spacing_m and (
-                        max(a0i, a0j) - min(a1i, a1j) < gap
-                    ):
-                        wi, wj = a1i - a0i, a1j - a0j
-                        items[i] = [
-                            (wi * n_i + wj * n_j) / (wi + wj),
-                            min(a0i, a0j),
-                            max(a1i, a1j),
-                            items[i][3] + items[j][3],
-                            items[i][4] + items[j][4],
-                        ]
-                        del items[j]
-                        merged = True
-                        break
-                if merged:
-                    break
-        out = []
-        for n, a0, a1, cis, cjs in items:
-            ci, cj = np.concatenate(cis), np.concatenate(cjs)
-            for p0, p1 in self._sailable_spans(a0 * u + n * v, a1 * u + n * v, self._infill_water):
-                if float(np.hypot(*(p1 - p0))) >= MIN_REQUEUE_M:
-                    out.append((p0, p1, ci, cj))
-        return out
 
     def allocate_infill(
         self, boats: Mapping[int, tuple[float, ...]], busy: set[int]
@@ -541,18 +485,6 @@ class SurveyBook:
         )
         return lid
 
-    def _sailable_spans(
-        self, p0: np.ndarray, p1: np.ndarray, water: Region | None = None
-    ) -> list[tuple[np.ndarray, np.ndarray]]:
-        sea = self._sailable if water is None else water
-        cut = sea.intersection(shapely.LineString([p0, p1]))
-        out = []
-        for g in getattr(cut, "geoms", [cut]):
-            if isinstance(g, shapely.LineString) and g.length > 0:
-                c = np.asarray(g.coords)
-                out.append((c[0], c[-1]) if np.dot(c[-1] - c[0], p1 - p0) >= 0 else (c[-1], c[0]))
-        return out
-
     def allocate(self, boats: Mapping[int, tuple[float, ...]]) -> list[Assignment]:
         """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or
         ``(x_m, y_m, heading_rad)``, local ENU), balancing makespan; a boat already on a line, its
@@ -588,189 +520,7 @@ class SurveyBook:
         fill = [ln for ln in self.infill.values() if ln.vessel == vid and ln.state == "running"]
         return ids + [ln.line_id for ln in sorted(fill, key=lambda ln: ln.order)]
 
-    # ------------------------------------------------------------- tracking
-    def observe(self, vid: int, x_m: float, y_m: float) -> None:
-        """A fused position of boat ``vid`` (local ENU, m); kept when it moved by
-        ``TRACK_STEP_M``."""
-        if not (
-            isinstance(x_m, (int, float))
-            and isinstance(y_m, (int, float))
-            and math.isfinite(x_m)
-            and math.isfinite(y_m)
-            and abs(x_m) < 1e6
-            and abs(y_m) < 1e6
-        ):
-            self.stats["refused_positions"] += 1
-            return
-        self.stats["positions"] += 1
-        self.position[vid] = (float(x_m), float(y_m))
-        track = self.tracks.setdefault(vid, [])
-        if track and math.hypot(x_m - track[-1][0], y_m - track[-1][1]) < TRACK_STEP_M:
-            return
-        if len(track) >= MAX_TRACK_POINTS:
-            self.stats["refused_positions"] += 1
-            return
-        track.append((float(x_m), float(y_m)))
-
-    def add_soundings(self, report, horizontal_sigma_m: float) -> int:
-        """A vessel's :class:`~dialect.soundings.DepthReport` for the grid, sent when its fused
-        horizontal 1σ was ``horizontal_sigma_m`` (m); how many cells were queued (the others are
-        counted: another lattice than the grid's, out of the area, not valid)."""
-        if self.grid is None:
-            try:
-                self.grid = LiveGrid(report.cell_m, self.order, self.area)
-            except GridError:
-                self.stats["refused_cells"] += len(report.cells)
-                return 0
-        n = self.grid.add(report.cells, horizontal_sigma_m, report.cell_m)
-        self.stats["refused_cells"] += len(report.cells) - n
-        return n
-
-    @property
-    def by_data(self) -> bool:
-        """Whether the grid decides coverage: it has data and the order asks for full coverage."""
-        return self.grid is not None and self.grid.order.full_coverage and self.grid.with_data > 0
-
-    def _line_cells_of_grid(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Each line's grid cells (centre inside its cell): ``i``, ``j`` and the distance of the
-        centre along the line from its start, m."""
-        if self._grid_cells is None:
-            assert self.grid is not None
-            c = self.grid.cell_m
-            out = []
-            for (a, b), cell in zip(self.lines.xy_m, self._cells):
-                if cell.is_empty:
-                    out.append((np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0)))
-                    continue
-                x0, y0, x1, y1 = cell.bounds
-                ii = np.arange(math.floor(x0 / c), math.floor(x1 / c) + 1)
-                jj = np.arange(math.floor(y0 / c), math.floor(y1 / c) + 1)
-                gi, gj = (g.ravel() for g in np.meshgrid(ii, jj))
-                x, y = (gi + 0.5) * c, (gj + 0.5) * c
-                # the surveyable cells only: a cell no sounder reaches never holds a line back
-                inside = shapely.contains_xy(cell, x, y) & shapely.contains_xy(self._reach, x, y)
-                u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
-                s = (x[inside] - a[0]) * u[0] + (y[inside] - a[1]) * u[1]
-                out.append((gi[inside].astype(np.int64), gj[inside].astype(np.int64), s))
-            self._grid_cells = out
-        return self._grid_cells
-
-    def _states_from_grid(self) -> list[str]:
-        """Every line's state from the grid's compliant cells; the ids of those that changed."""
-        assert self.grid is not None
-        cells = self._line_cells_of_grid()
-        n = [len(ci) for ci, _, _ in cells]
-        ok_all = self.grid.ok_at(
-            np.concatenate([ci for ci, _, _ in cells]), np.concatenate([cj for _, cj, _ in cells])
-        )
-        c = self.grid.cell_m
-        changed = []
-        for i, (lid, (_, _, s), ok) in enumerate(
-            zip(self.lines.ids, cells, np.split(ok_all, np.cumsum(n)[:-1]))
-        ):
-            ln = self.book[lid]
-            before = (ln.state, round(ln.covered, 4), ln.holidays_m)
-            bad = ~ok
-            length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
-            if not len(ok) or bad.sum() <= DONE_HOLIDAY_FRACTION * len(ok):
-                ln.state, ln.covered, ln.holidays_m = (
-                    "done",
-                    1.0 if not len(ok) else float(ok.mean()),
-                    (),
-                )
-            else:
-                ln.covered = float(ok.mean())
-                sb = np.sort(s[bad])
-                cut = np.flatnonzero(np.diff(sb) > 2.0 * c)
-                starts, ends = sb[np.r_[0, cut + 1]], sb[np.r_[cut, len(sb) - 1]]
-                ln.holidays_m = tuple(
-                    (max(0.0, float(a) - 0.5 * c), min(length, float(b) + 0.5 * c))
-                    for a, b in zip(starts, ends)
-                )
-                here = self.position.get(ln.vessel) if ln.vessel is not None else None
-                cell = self._cells[i]
-                if here is not None and cell.buffer(1.0).contains(shapely.Point(here)):
-                    ln.state = "running"
-                else:
-                    ln.state = "partial" if ln.covered > 0.01 else "pending"
-            if ln.vessel is not None and ln.vessel in self.tracks:
-                tr = np.asarray(self.tracks[ln.vessel], float)
-                ln.cross_track = cross_track_stats(ln.xy_m, tr, 0.5 * self.lines.spacing_m)
-            if (ln.state, round(ln.covered, 4), ln.holidays_m) != before:
-                changed.append(lid)
-        return changed
-
-    def update(self) -> list[str]:
-        """Extend the footprint with the new track, update the lines it touches (every line from
-        the grid, when the grid decides); their ids."""
-        self.stats["updates"] += 1
-        pieces = []
-        for vid, track in self.tracks.items():
-            first = self._fresh.get(vid, 0)
-            if len(track) - first < 2 and first:
-                continue
-            lo = max(0, first - CONTEXT_POINTS)
-            xy = np.asarray(track[lo:], float)
-            if len(xy) >= 2:
-                pieces.append(
-                    swath_footprint(
-                        xy, self.lines.swath_m, max_curvature_1pm=TRACK_MAX_CURVATURE_1PM
-                    )
-                )
-            self._fresh[vid] = max(len(track) - 1, 0)
-        if self.grid is not None:
-            self.grid.flush()
-        by_data = self.by_data
-        touched: set[int] = set()
-        if pieces:
-            new = shapely.union_all(pieces)
-            if not new.is_empty:
-                self.footprint = self.footprint.union(new)
-                hits = shapely.intersects(np.array(self._cells, dtype=object), new)
-                touched = set(np.flatnonzero(hits).tolist())
-        if by_data:
-            return self._states_from_grid()
-        for lid, ln in self.book.items():  # running follows the boats even without new coverage
-            if ln.state != "done" and ln.vessel is not None and ln.vessel in self.position:
-                touched.add(self._index[lid])
-        changed = []
-        if touched:
-            idx = sorted(touched)
-            for i, cov in zip(
-                idx, line_coverage(self.lines, self._cells, self.footprint, indices=idx)
-            ):
-                lid = self.lines.ids[i]
-                ln = self.book[lid]
-                before = (ln.state, round(ln.covered, 4))
-                self._set_state(i, ln, cov)
-                if (ln.state, round(ln.covered, 4)) != before:
-                    changed.append(lid)
-        return changed
-
-    def _set_state(self, i: int, ln: Line, cov) -> None:
-        cell = self._cells[i]
-        ln.covered, ln.holidays_m = cov.covered, cov.holidays_m
-        if cell.is_empty or cov.holiday_m2 <= DONE_HOLIDAY_FRACTION * cell.area:
-            ln.state, ln.holidays_m = "done", ()
-        else:
-            here = self.position.get(ln.vessel) if ln.vessel is not None else None
-            if here is not None and cell.buffer(1.0).contains(shapely.Point(here)):
-                ln.state = "running"
-            else:
-                ln.state = "partial" if cov.covered > 0.01 else "pending"
-        if ln.vessel is not None and ln.vessel in self.tracks:
-            tr = np.asarray(self.tracks[ln.vessel], float)
-            ln.cross_track = cross_track_stats(ln.xy_m, tr, 0.5 * self.lines.spacing_m)
-
     # ------------------------------------------------------------- figures
-    def coverage(self) -> float:
-        """Fraction of the area inside the footprint (0..1); with the grid deciding, its
-        compliant share of the area's cells."""
-        if self.by_data:
-            assert self.grid is not None
-            return self.grid.compliant_share()
-        return float(self.area.intersection(self.footprint).area / self.area.area)
-
     def counts(self) -> dict[str, int]:
         out = dict.fromkeys(LINE_STATES, 0)
         for ln in self.book.values():
@@ -846,22 +596,6 @@ class SurveyBook:
                 done += min(max(ln.covered, 0.0), 1.0) * length
         return done / total if total > 0 else None
 
-    def holidays(self, min_m2: float = 25.0) -> list[Polygon]:
-        """Uncovered parts of the area larger than ``min_m2`` (with the grid deciding: its
-        holidays, groups of area cells without compliant data)."""
-        if self.by_data:
-            assert self.grid is not None
-            # a 4-connected group of cells is one polygon
-            return [
-                h.polygon
-                for h in self.grid.holidays()
-                if h.area_m2 > min_m2 and isinstance(h.polygon, Polygon)
-            ]
-        gap = self.area.difference(self.footprint)
-        return [
-            g for g in getattr(gap, "geoms", [gap]) if isinstance(g, Polygon) and g.area > min_m2
-        ]
-
 
 __all__ = [
     "DONE_HOLIDAY_FRACTION",
@@ -871,4 +605,5 @@ __all__ = [
     "Assignment",
     "Line",
     "SurveyBook",
+    "SurveyCoverage",
 ]
