@@ -190,17 +190,22 @@ class _Bars:
 
 
 def describe(summary: dict) -> list[str]:
-    """The end of a run for a person: a line per boat, the link, the consoles, the time."""
+    """The end of a run for a person: a line per boat, the link, the consoles, the time. A
+    dropped boat and the survey's end are said as :mod:`gcs.demo.story` tells them: dropped on
+    purpose, complete only in the book's words (:meth:`gcs.survey.book.SurveyBook.completion`)."""
     import math
+
+    from gcs.demo.story import drop_words, dropped, survey_words
 
     lines = []
     task = "route" if "survey" in summary else "mission"
     for sysid, b in summary["boats"].items():
-        words = [
-            f"{task} done"
-            if b.get("finished")
-            else f"{task} not done ({(b.get('mission_progress') or 0):.0%})"
-        ]
+        if (drop := dropped(summary, sysid)) is not None:  # on purpose, as the story says
+            words = [drop_words(drop)]
+        elif b.get("finished"):
+            words = [f"{task} done"]
+        else:
+            words = [f"{task} not done ({100 * (b.get('mission_progress') or 0):.0f} %)"]
         if b.get("paths", 1) > 1:  # a survey boat's route is replanned when lines move
             words[0] += f", {b['paths']} routes"
         if "cross_track_rms_m" in b:
@@ -243,11 +248,14 @@ def describe(summary: dict) -> list[str]:
             )
         )
     ended = {
-        "finished": "the survey is complete" if "survey" in summary else "every boat finished",
+        "finished": "the survey ended" if "survey" in summary else "every boat finished",
+        "settled": "the survey settled",
         "time": "time ran out",
         "interrupted": "interrupted",
         "terminated": "stopped by SIGTERM",
     }.get(summary.get("ended"), summary.get("ended"))
+    if (said := survey_words(summary)) is not None:  # "complete" only in the book's words
+        ended = said if summary.get("ended") in ("finished", "settled") else f"{ended}; {said}"
     speed = summary["config"]["speed"]
     lines.append(
         f"ran {summary.get('simulated_s', 0):.0f} simulated s in {summary.get('wall_s', 0):.0f} "

@@ -158,8 +158,9 @@ def restore_channel(
     return [
         Notice(
             "info",
-            f"link plan {r.plan.plan_id}{where} restored: {len(r.plan.slots)} vessels, "
-            f"{r.plan.cycle_s:g} s cycle; listening for the boats' phase",
+            f"link plan {r.plan.plan_id}{where} restored: {len(r.plan.slots)} vessel"
+            + "s" * (len(r.plan.slots) != 1)
+            + f", {r.plan.cycle_s:g} s cycle; listening for the boats' phase",
         )
     ]
 

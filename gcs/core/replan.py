@@ -224,7 +224,8 @@ class Replanner:
         return [
             Notice(
                 "info",
-                f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessels"
+                f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessel"
+                + "s" * (len(plan.slots) != 1)
                 + (f" and {std} standard ({plan.contention_s:.2f} s contention)" if std else "")
                 + f", {plan.rate_hz:g} Hz, "
                 f"{plan.cycle_s:g} s cycle, {plan.utilisation:.0%} of the channel"

@@ -45,7 +45,9 @@ def plot_demo(cfg: DemoConfig, summary: dict) -> list[Path]:
         states,
         truth,
         drops,
-        title=f"Limfjord demo: tracks of {len(cfg.sysids)} boats, local ENU frame",
+        title=f"Limfjord demo: tracks of {len(cfg.sysids)} boat"
+        + "s" * (len(cfg.sysids) != 1)
+        + ", local ENU frame",
     )
     plot_errors(
         files[1],

@@ -111,8 +111,9 @@ def jitter_line(f: dict) -> str:
     )
 
 
-def drop_line(drop: dict) -> str:
-    """``boat 4: dropped at t=712 s on purpose (route 63 % done, its lines reallocated)``."""
+def drop_words(drop: dict) -> str:
+    """``dropped at t=712 s on purpose (route 63 % done, its lines reallocated)``: the dropped
+    boat's end, from the summary's ``survey_drop``."""
     p = drop.get("progress")
     done = "route progress unknown" if p is None else f"route {100 * p:.0f} % done"
     moved = (
@@ -120,7 +121,26 @@ def drop_line(drop: dict) -> str:
         if drop.get("reallocated")
         else "its lines not yet reallocated when the run ended"
     )
-    return f"boat {drop['sysid']}: dropped at t={drop['t_s']:.0f} s on purpose ({done}, {moved})"
+    return f"dropped at t={drop['t_s']:.0f} s on purpose ({done}, {moved})"
+
+
+def drop_line(drop: dict) -> str:
+    """``boat 4: dropped at t=712 s on purpose (route 63 % done, its lines reallocated)``."""
+    return f"boat {drop['sysid']}: {drop_words(drop)}"
+
+
+def dropped(summary: dict, sysid: object) -> dict | None:
+    """The summary's ``survey_drop`` when boat ``sysid`` (an int, or a JSON key) is the one
+    dropped, else None."""
+    drop = summary.get("survey_drop")
+    return drop if drop and str(drop.get("sysid")) == str(sysid) else None
+
+
+def survey_words(summary: dict) -> str | None:
+    """The survey's completeness in the book's words (``survey complete: every line done``,
+    ``survey not complete: 13 of 15 lines done, ...``); None without them."""
+    completion = (summary.get("survey") or {}).get("completion")
+    return f"survey {completion}" if completion else None
 
 
 def story_lines(summary: dict) -> list[str]:
@@ -128,9 +148,8 @@ def story_lines(summary: dict) -> list[str]:
     out = []
     if summary.get("survey_drop"):
         out.append(drop_line(summary["survey_drop"]))
-    survey = summary.get("survey") or {}
-    if survey.get("completion"):
-        out.append(f"survey {survey['completion']}")
+    if (said := survey_words(summary)) is not None:
+        out.append(said)
     f = loss_figures(summary)
     if f is not None and f["sent"]:
         out.append(loss_line(f))
@@ -139,4 +158,13 @@ def story_lines(summary: dict) -> list[str]:
     return out
 
 
-__all__ = ["drop_line", "jitter_line", "loss_figures", "loss_line", "story_lines"]
+__all__ = [
+    "drop_line",
+    "drop_words",
+    "dropped",
+    "jitter_line",
+    "loss_figures",
+    "loss_line",
+    "story_lines",
+    "survey_words",
+]

@@ -195,7 +195,11 @@ class SurveyDesk:
         missing = [v for v in vids if self.position(v) is None]
         if missing:
             raise CommandError(
-                f"survey: vessel(s) {missing} have no position yet", "survey", "vessels"
+                f"survey: {'vessel' if len(missing) == 1 else 'vessels'} "
+                f"{', '.join(map(str, missing))} {'has' if len(missing) == 1 else 'have'} no "
+                "position yet",
+                "survey",
+                "vessels",
             )
         if sid in self.surveys:  # resume a stopped survey on these boats
             return self.status(self.surveys[sid]), self._reallocate(self.surveys[sid], vids, now_s)

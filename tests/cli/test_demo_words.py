@@ -250,3 +250,40 @@ def test_a_zenoh_port_in_use_names_the_flag_that_changes_it() -> None:
         with pytest.raises(DemoError, match="--zenoh-port"):
             _check_port_free(port)
     _check_port_free(port)  # free again: no error
+
+
+def test_the_survey_demo_end_says_the_dropped_boat_dropped_and_complete_in_the_books_words():
+    from gcs.cli.demo import describe
+    from gcs.demo.story import story_lines
+
+    drop = {"sysid": 4, "t_s": 712.4, "progress": 0.54, "reallocated": True}
+    words = "13 of 15 lines done, holidays 0.42 % of the area, below the 1 % bound"
+    summary = {
+        "boats": {
+            "3": {"kind": "oceano", "finished": False, "mission_progress": 0.637},
+            "4": {"kind": "oceano", "finished": False, "mission_progress": 0.0, "paths": 2},
+        },
+        "config": {"speed": 10},
+        "survey": {"complete": True, "completion": f"complete: {words}"},
+        "survey_drop": drop,
+        "ended": "finished",
+        "simulated_s": 1500.0,
+        "wall_s": 160.0,
+    }
+    lines = describe(summary)
+    assert lines[0] == "boat 3 (oceano): route not done (64 %)"
+    said = "dropped at t=712 s on purpose (route 54 % done, its lines reallocated)"
+    assert lines[1] == f"boat 4 (oceano): {said}, 2 routes"
+    assert lines[-1] == f"ran 1500 simulated s in 160 wall s (x10): survey complete: {words}"
+    assert story_lines(summary)[:2] == [f"boat 4: {said}", f"survey complete: {words}"]
+    # time ran out, or the survey settled above the bound: never "complete" but in those words
+    summary["survey"]["completion"] = not_complete = (
+        "not complete: 12 of 15 lines done, holidays 2.10 % of the area, above the 1 % bound; "
+        "work left to sail"
+    )
+    summary["ended"] = "time"
+    assert describe(summary)[-1].endswith(f": time ran out; survey {not_complete}")
+    summary["ended"] = "settled"
+    assert describe(summary)[-1].endswith(f"(x10): survey {not_complete}")
+    summary["survey_drop"] = None  # no boat dropped: nobody is said to be
+    assert not any("dropped" in line for line in describe(summary))

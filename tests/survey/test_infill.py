@@ -248,3 +248,13 @@ def test_neighbouring_holidays_in_one_band_make_one_line_and_bands_are_whole_row
     # one band, one row of the planner's boustrophedon: sailed along, no U-turn between them
     assert left.row[0] == left.row[1] and float(left.row[0]).is_integer()
     assert book.allocate_infill({1: (-30.0, 60.0, 0.0)}, busy=set())
+
+
+def test_a_survey_on_boats_without_a_position_names_them_in_agreed_words():
+    from gcs.errors import CommandError
+
+    desk = SurveyDesk(_Core({1: (-30.0, 10.0)}), DeskConfig())
+    with pytest.raises(CommandError, match=r"^survey: vessel 7 has no position yet$"):
+        desk.command({"action": "start", "id": "s2", "vessels": [1, 7]}, 0.0)
+    with pytest.raises(CommandError, match=r"^survey: vessels 7, 9 have no position yet$"):
+        desk.command({"action": "start", "id": "s2", "vessels": [9, 1, 7]}, 0.0)
