@@ -137,9 +137,16 @@ def unreachable(config, args: argparse.Namespace, exc: Exception) -> str:
     if "Unable to connect" not in text:
         return text  # a TLS file, a config: the bus's own words name it
     login = f", or it refused the login of --user {args.user}" if args.user else ""
+    tls = (
+        "; is --tls-ca the CA that signed its certificate?"
+        if any(c.startswith("tls/") for c in config.connect)
+        else ""
+    )
+    said = text[text.index("Unable to connect") :].split(" (is a GCS")[0]
     return (
         f"no GCS or zenoh router answers at {where} within {config.connect_timeout_s:g} s "
         f"(--connect-timeout){login}: is oceano gcs running? --connect names where it listens"
+        f"{tls} (zenoh: {said})"
     )
 
 

@@ -72,10 +72,12 @@ def test_command_without_a_router_says_how_long_it_waited_and_the_flags() -> Non
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"  # nobody listens
     out = _run("command", "status", "--connect", endpoint, "--connect-timeout", "0.5")
     assert out.returncode == 2 and out.stdout == ""
-    assert out.stderr == (
+    assert out.stderr.startswith(
         f"oceano command: no GCS or zenoh router answers at {endpoint} within 0.5 s "
-        "(--connect-timeout): is oceano gcs running? --connect names where it listens\n"
-    )
+        "(--connect-timeout): is oceano gcs running? --connect names where it listens "
+        "(zenoh: Unable to connect"
+    ), out.stderr
+    assert len(out.stderr.splitlines()) == 1
 
 
 def test_a_port_in_use_names_the_flag_that_moves_it() -> None:

@@ -122,7 +122,7 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         before = _latest(tmp_path / "run1.jsonl")
-        plans1 = re.findall(r"link plan (\d+): (\d+) vessels", (tmp_path / "gcs1.log").read_text())
+        plans1 = re.findall(r"link plan (\d+): (\d+) vessels?", (tmp_path / "gcs1.log").read_text())
         assert plans1 and plans1[-1][1] == str(len(BOATS))
         with oceano_process(*gcs_args(2), log=tmp_path / "gcs2.log") as second:
 
@@ -182,7 +182,7 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     # boat acknowledged one), and nobody lost before every boat was found.
     assert f"link plan {plans1[-1][0]} restored: {len(BOATS)} vessels" in log2, log2[-3000:]
     assert "cycles resumed at the boats' phase" in log2
-    assert re.findall(r"link plan \d+: \d+ vessels", log2) == []
+    assert re.findall(r"link plan \d+: \d+ vessels?", log2) == []
     assert plan_acks == 0
     found = [log2.index(f"vessel {s} found\n") for s in BOATS]
     assert all(log2.index(x) > max(found) for x in lost), log2[:3000]

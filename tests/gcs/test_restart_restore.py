@@ -226,9 +226,9 @@ def test_a_core_killed_mid_mission_restarts_on_its_plan_at_the_boats_phase_on_th
     ):
         h.run(1.0)
     assert radio.stats.collisions == 0
-    assert not [e for e in events if " lost" in e or re.search(r"link plan \d+: \d+ vessels", e)], (
-        events
-    )
+    assert not [
+        e for e in events if " lost" in e or re.search(r"link plan \d+: \d+ vessels?", e)
+    ], events
     assert new.plan == plan and new.stats.get("rejoins", 0) == 0
     parser = FrameParser(datagram=True)
     msgids = {e.msgid for d in sent for e in parser.feed(d) if hasattr(e, "msgid")}
