@@ -1,11 +1,13 @@
 """The GCS protocol core (sans-IO): link bytes in, fused states, uplink frames and payloads out.
 
-:class:`GcsCore` (:mod:`gcs.core.core`) composes the parts: a :class:`~gcs.core.channel.Channel`
-per network, the payload builders (:mod:`gcs.core.payloads`), the path checks
-(:mod:`gcs.core.paths`), the durable records (:mod:`gcs.core.durability`), the operator verb
-table (:mod:`gcs.core.commands`) and, per vessel with a path, a
-:class:`~gcs.core.mission.MissionUplink`. This face exports what the service, the replay, the
-simulator harness and the tests use.
+:class:`GcsCore` (:mod:`gcs.core.core`) composes the parts: the inbound frames
+(:mod:`gcs.core.inbound`), the fleet's membership (:mod:`gcs.core.membership`), the outbound
+cycles (:mod:`gcs.core.outbound`), path assignment (:mod:`gcs.core.assignment`), status and
+durable records (:mod:`gcs.core.ledger`, :mod:`gcs.core.durability`), a
+:class:`~gcs.core.channel.Channel` per network, the payload builders (:mod:`gcs.core.payloads`),
+the path checks (:mod:`gcs.core.paths`), the operator verb table (:mod:`gcs.core.commands`) and,
+per vessel with a path, a :class:`~gcs.core.mission.MissionUplink`. This face exports what the
+service, the replay, the simulator harness and the tests use.
 """
 
 from .channel import REPLAN_MIN_INTERVAL_S, Channel

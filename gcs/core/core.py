@@ -23,8 +23,9 @@ it reads and changes of those tables (its ``*Tables``), never the core itself:
   (:class:`~gcs.core.payloads.Payloads`), ``keys`` (:class:`~gcs.core.keys.FleetKeys`),
   ``radios`` (:class:`~gcs.core.radio.RadioHealth`), ``registry``
   (:class:`~gcs.core.registry.Registry`);
-- the verbs (:mod:`gcs.core.commands`, :mod:`gcs.core.verbs`) and the durable records
-  (:mod:`gcs.core.durability`), as functions of the core's tables.
+- ``ledger`` (:class:`~gcs.core.ledger.Ledger`): the status operators read, the durable records
+  (:mod:`gcs.core.durability`) and their restore;
+- the verbs (:mod:`gcs.core.commands`, :mod:`gcs.core.verbs`), as functions of the core.
 
 The channel is time-divided (:mod:`gcs.core.linkplan`): each cycle starts with the GCS HEARTBEAT
 beacon, followed by the GCS's uplink (origin, link plans, commands, sub-waypoint windows,
@@ -59,6 +60,7 @@ from .commands import CommandError, validate
 from .fusion import Fusion, report_interval_s
 from .inbound import Inbound, InboundTables
 from .keys import FleetKeys
+from .ledger import Ledger, LedgerTables
 from .linkplan import ChannelPlan
 from .membership import Membership, MembershipTables
 from .mission import MissionUplink
@@ -219,6 +221,24 @@ class GcsCore:
                 lambda: self.config, lambda: self.files, self.payloads, self._vessel_changed
             )
         )
+        #: Status, durable records and their restore (gcs.core.ledger).
+        self.ledger = Ledger(
+            LedgerTables(
+                lambda: self.config,
+                self.vessels,
+                self.registry,
+                self.channel,
+                lambda: self.plans,
+                self.inbound.parsers,
+                self.keys,
+                self.radios,
+                self.payloads,
+                self.stats,
+                self.refused,
+                self.assigner.id_floor,
+                self.replanner.follow_cycle,
+            )
+        )
 
     # -------------------------------------------------------------------- links
     def add_link(
@@ -370,8 +390,7 @@ class GcsCore:
     # ----------------------------------------------------------------- payloads
     def state_payload(self, v: Vessel) -> dict[str, Any]:
         """The ``oceano.state/1`` payload of a vessel's latest fused state."""
-        assert v.fused is not None
-        return self.payloads.states([v], [v.fused])[0]
+        return self.ledger.state_payload(v)
 
     # ------------------------------------------------------------------ missions
     def assign_path(
@@ -464,41 +483,17 @@ class GcsCore:
 
     def status(self, now_s: float, vid: int | None = None) -> dict[str, Any]:
         """The fleet's status (one vessel's with ``vid``): vessels, plans, every counter."""
-        plans = {
-            str(n): {
-                "plan_id": p.plan_id,
-                "cycle_s": p.cycle_s,
-                "rate_hz": p.rate_hz,
-                "utilisation": round(p.utilisation, 3),
-                "vessels": len(p.slots),
-            }
-            for n, p in sorted(self.plans.items())
-        }
         vessels = self.vessels.values() if vid is None else [self.vessel(vid)]
-        parsers = {name: p.stats.as_dict() for name, p in self.inbound.parsers.items()}
-        self.stats["duplicate_frames"] = self.registry.duplicate_frames
-        return {
-            "vessels": [self.vessel_status(v, now_s) for v in vessels],
-            "plan": plans.get("0"),
-            "plans": plans,
-            "stats": dict(self.stats),
-            "refused": dict(self.refused),
-            "links": parsers,
-            "keys": self.keys.summary(self.vessels),
-            "lost_after_s": self.registry.lost_after_s,
-            "radios": self.radios.status(now_s),
-        }
+        return self.ledger.status(now_s, vessels)
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict[str, Any]:
         """One vessel's entry in :meth:`status`."""
-        return self.payloads.status(v, self.registry.vessels.get(v.vid), now_s)
+        return self.ledger.vessel_status(v, now_s)
 
     # -------------------------------------------------------------- durability
     def snapshot(self, vids: Iterable[int]) -> list[VesselRecord]:
         """Durable records of these vessels (see :mod:`gcs.records.store`)."""
-        return durability.snapshot(
-            [self.vessels[vid] for vid in vids if vid in self.vessels], self.state_payload
-        )
+        return self.ledger.snapshot(vids)
 
     def restore(
         self, records: Iterable[VesselRecord], channels: Iterable[ChannelRecord] = ()
@@ -506,17 +501,7 @@ class GcsCore:
         """Take back what a previous run stored: missions resume where the vessels had got to, each
         network's plan (:mod:`gcs.core.durability`) at the phase its boats keep (heard from the
         first tick)."""
-        actions: list[Action] = []
-        for r in records:
-            v = self.vessels.setdefault(r.vid, Vessel(r.vid, kind=r.kind))
-            self.path_id_floor(r.next_path_id)
-            actions += durability.restore(v, r, self.config)
-        for c in channels:
-            actions += durability.restore_channel(
-                self.channel(c.network), c, self.vessels, self.registry, self.config.origin
-            )
-        self.replanner.follow_cycle()
-        return actions
+        return self.ledger.restore(records, channels)
 
     def take_dirty_channels(self) -> list[ChannelRecord]:
         """Durable records of the networks whose plan or its acknowledgements changed since the
@@ -526,11 +511,7 @@ class GcsCore:
 
     def latest(self) -> Iterable[Publish]:
         """The latest state and path of every vessel (for a restart or a late console)."""
-        for v in self.vessels.values():
-            if v.fused is not None:
-                yield Publish("state", v.vid, self.state_payload(v))
-            if v.path_payload is not None:
-                yield Publish("path", v.vid, v.path_payload)
+        return self.ledger.latest()
 
     # ---------------------------------------------------------- for the service
     def stock_mission(self, vid: int) -> MissionUplink | None:
