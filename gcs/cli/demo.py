@@ -92,7 +92,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--no-table", action="store_true", help="no live console table on this terminal"
     )
     parser.add_argument(
-        "--zenoh-port", type=int, default=7447, help="embedded router port (default 7447)"
+        "--zenoh-port",
+        type=int,
+        default=7447,
+        help="embedded router port (default 7447; 0: a free one)",
     )
     parser.add_argument(
         "--web-port",
@@ -283,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
 
     from gcs.cli._stop import stop_words
     from gcs.cli.command import plural
-    from gcs.demo import DemoConfig, DemoError, StopRequest, run_demo
+    from gcs.demo import DemoConfig, DemoError, StopRequest, free_tcp_port, run_demo
 
     if args.standard_boats < 0:
         print("oceano demo: --standard-boats >= 0 please", file=sys.stderr)
@@ -326,7 +329,7 @@ def run(args: argparse.Namespace) -> int:
         standard_boats=args.standard_boats,
         consoles=args.consoles,
         table_console=not args.no_table and tty,
-        zenoh_port=args.zenoh_port,
+        zenoh_port=args.zenoh_port or free_tcp_port(),
         web_port=args.web_port or None,
     )
     stop = StopRequest()

@@ -369,22 +369,27 @@ class Helm:
         seqs = [it.seq for it in wps]
         xy = np.stack([x, y], axis=1)
         here = np.array([self.where.state.x_m, self.where.state.y_m])
-        # Drop waypoints that coincide with the one before (the planner refuses them).
-        keep = [0] + [i for i in range(1, len(xy)) if np.hypot(*(xy[i] - xy[i - 1])) > 0.5]
-        xy_k = xy[keep]
-        candidates = []
-        if np.hypot(*(xy_k[0] - here)) > self.config.join_distance_m:
-            candidates.append(np.vstack([here, xy_k]))
-        if len(xy_k) >= 2:
-            candidates.append(xy_k)
+        # Drop waypoints that coincide with the one before (the planner refuses them); where two
+        # are still closer than this boat's turns need (a stock autopilot flies any list, this
+        # one plans its turns), thin wider: a waypoint within reach of the one before counts as
+        # reached, as ArduPilot's WP_RADIUS does.
         path = None
         error = "a single waypoint at the boat"
-        for pts in candidates:
-            try:
-                path = plan_path(pts, limits=self.limits, spacing_m=self.config.spacing_m)
+        for thin_m in THIN_STEPS_M:
+            xy_k = xy[_thin(xy, thin_m)]
+            candidates = []
+            if np.hypot(*(xy_k[0] - here)) > self.config.join_distance_m:
+                candidates.append(np.vstack([here, xy_k]))
+            if len(xy_k) >= 2:
+                candidates.append(xy_k)
+            for pts in candidates:
+                try:
+                    path = plan_path(pts, limits=self.limits, spacing_m=self.config.spacing_m)
+                    break
+                except PlannerError as exc:
+                    error = str(exc)
+            if path is not None or len(xy_k) < 2:
                 break
-            except PlannerError as exc:
-                error = str(exc)
         if path is None:
             self.notify(f"mission not planned: {error}"[:50], mav.MAV_SEVERITY_ERROR)
             if len(xy_k) == 1:
@@ -538,3 +543,24 @@ __all__ = [
     "ReturnHome",
     "VehicleGuidance",
 ]
+
+
+#: How far apart (m) consecutive mission waypoints must be for the boat to plan its turns between
+#: them, tried in turn: the first only drops coincident ones (the planner refuses those).
+THIN_STEPS_M = (0.5, 2.0, 5.0, 10.0)
+
+
+def _thin(xy: np.ndarray, min_m: float) -> list[int]:
+    """Indices of the waypoints ``xy`` (local ENU, m) kept when each must lie ``min_m`` from the
+    last one kept; the last waypoint is always kept (it replaces a kept one too near it)."""
+    keep = [0]
+    for i in range(1, len(xy)):
+        if np.hypot(*(xy[i] - xy[keep[-1]])) > min_m:
+            keep.append(i)
+    last = len(xy) - 1
+    if keep[-1] != last:
+        if len(keep) > 1:
+            keep[-1] = last
+        else:
+            keep.append(last)
+    return keep

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import dialect as mav
-from planner import to_geodetic
+from planner import PlannerError, plan_path, to_geodetic
 from simulator.vehicle import RoverMode
 from tests.simulator.test_vehicle_core import ORIGIN, Bench, _acks, _of
 
@@ -222,3 +222,32 @@ def test_gcs_failsafe_follows_fs_gcs_enable_in_a_plain_mission() -> None:
     assert _after_gcs_loss(1, action=1).core.helm.mode == RoverMode.RTL
     # HOLD stops the boat; AUTO goes on along the mission.
     assert hold.core.state.ground_speed_mps < 0.5 < go_on.core.state.ground_speed_mps
+
+
+def test_a_mission_with_waypoints_closer_than_the_turns_need_is_flown_not_refused() -> None:
+    # A stock autopilot flies any list of waypoints; this boat plans its turns between them, and
+    # a leg of 1.8 m between two turns is shorter than they need (the planner refuses it), as a
+    # GCS's decimated window can hold: the nearer waypoint counts as reached and the rest is flown.
+    b = Bench()
+    b.heartbeat()
+    pts = [(0.0, 0.0), (60.0, 0.0), (61.5, 1.0), (61.5, 40.0), (0.0, 40.0)]
+    with pytest.raises(PlannerError):
+        plan_path(np.array(pts), limits=b.core.helm.limits, spacing_m=2.0)
+    items = [
+        mav.MAVLink_mission_item_int_message(
+            1, 1, i, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+            *(round(c * 1e7) for c in _latlon(x, y)), 0,
+        )
+        for i, (x, y) in enumerate(pts)
+    ]  # fmt: skip
+    b.send(mav.MAVLink_mission_count_message(1, 1, len(items)))
+    for _ in items:
+        ((_, req),) = _of(b.run(b.t + 0.3, beacon_s=1.0), "MISSION_REQUEST_INT")
+        b.send(items[req.seq])
+    b.run(b.t + 0.3, beacon_s=1.0)
+    b.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    b.command(mav.MAV_CMD_MISSION_START, 0, 0)
+    texts = [m.text for _, m in _of(b.run(b.t + 5.0, beacon_s=1.0), "STATUSTEXT")]
+    assert not [t for t in texts if "not planned" in t], texts
+    _sail(b, b.t + 250.0)  # 161 m of legs, and the way from where the bench's boat starts
+    assert np.hypot(b.core.state.x_m - 0.0, b.core.state.y_m - 40.0) < 3.0
