@@ -23,8 +23,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
+import shapely.ops
 
-from planner.errors import PlannerError, PlannerInputError
+from planner.errors import PlannerError, PlannerGeometryError, PlannerInputError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath
 from planner.survey_area import Region, SurveyLines, run_out_m
@@ -455,6 +457,69 @@ def start_positions(
     ]
 
 
+def water_starts(
+    area: Region,
+    water: Region,
+    lines: SurveyLines,
+    n: int,
+    offset_m: float = 30.0,
+    limits: VehicleLimits | None = None,
+    clearance_m: float = 2.0,
+) -> list[tuple[float, float]]:
+    """``n`` start points on the water for boats whose positions are not known (local ENU, m).
+
+    The documented choice, in order:
+
+    1. spread along the ring ``offset_m`` outside the area, where that ring lies in the water
+       the transits use (the water shrunk by the clearance and the run-out): boats waiting
+       around the area, as :func:`start_positions`;
+    2. else (the area is the water itself, or fills it): boat ``k`` waits on the line of the
+       first visit of the ``k``-th equal share of the boustrophedon order, ``2 · run-out``
+       before its run-in (heading straight onto it), or where that is land, at the nearest
+       point of the transit water to its run-in.
+
+    Raises
+    ------
+    PlannerGeometryError
+        When the transit water is empty (the water is narrower than twice the run-out plus the
+        clearance): no boat can wait anywhere; give the boats' positions (``--start``).
+    """
+    if n < 1:
+        raise PlannerInputError(f"water_starts: n = {n} must be >= 1")
+    lim = limits or VehicleLimits()
+    run_out = run_out_m(lim)
+    inner = water.buffer(-(clearance_m + run_out))
+    if inner.is_empty:
+        raise PlannerGeometryError(
+            f"no start point on the water: it is nowhere {2 * (clearance_m + run_out):.1f} m "
+            "wide (twice the run-out and the clearance); give the boats' positions (--start)"
+        )
+    ring = area.buffer(offset_m).exterior.intersection(inner)
+    parts = [g for g in getattr(ring, "geoms", [ring]) if g.length > 0]
+    if parts and max(g.length for g in parts) >= min(n, 4) * offset_m:
+        best = max(parts, key=lambda g: g.length)
+        return [
+            tuple(best.interpolate(0.05 + 0.9 * k / max(n - 1, 1), normalized=True).coords[0])
+            for k in range(n)
+        ]
+    seq = snake(lines)
+    shapely.prepare(inner)
+    out = []
+    for k in range(n):
+        v = seq[min(len(seq) - 1, (k * len(seq)) // n)]
+        entry, _ = line_ends(lines, v.forward, run_out, np.array([v.line]))
+        a, b = lines.xy_m[v.line] if v.forward else lines.xy_m[v.line][::-1]
+        u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
+        back = entry[0] - 2.0 * run_out * u
+        if inner.covers(shapely.LineString([back, entry[0]])):
+            p = back
+        else:
+            near = shapely.ops.nearest_points(inner, shapely.Point(entry[0]))[0]
+            p = np.array([near.x, near.y])
+        out.append((float(p[0]), float(p[1])))
+    return out
+
+
 __all__ = [
     "Boat",
     "BoatPlan",
@@ -464,4 +529,5 @@ __all__ = [
     "lower_bound_s",
     "snake",
     "start_positions",
+    "water_starts",
 ]

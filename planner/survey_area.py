@@ -26,7 +26,7 @@ import shapely
 from shapely import affinity
 from shapely.geometry import LineString, MultiPolygon, Polygon, box
 
-from planner.errors import PlannerInputError
+from planner.errors import PlannerGeometryError, PlannerInputError
 from planner.limits import VehicleLimits
 from planner.turns import turn_shape
 
@@ -34,6 +34,9 @@ from planner.turns import turn_shape
 Region: TypeAlias = Polygon | MultiPolygon
 #: Shortest survey line kept, m: a shorter piece costs two turns for nothing measurable.
 MIN_LINE_M = 0.5
+#: Slack between a line's run-out point and the transit water's edge, m: the run-out then lies
+#: strictly inside the water the transits use, whatever the rounding of the buffers.
+END_SLACK_M = 0.5
 #: Smallest corner of a strip left uncovered by the lines that gets an infill line, m².
 INFILL_MIN_M2 = 1.0
 
@@ -66,6 +69,26 @@ def run_out_m(limits: VehicleLimits) -> float:
         limits.yaw_accel_radps2,
     )
     return float(shape.tangent_m[0]) + 1.0
+
+
+def mappable_area(
+    area: Region,
+    water: Region | None = None,
+    limits: VehicleLimits | None = None,
+    clearance_m: float = 2.0,
+) -> Region | Polygon:
+    """The part of ``area`` survey lines can map: what lies farther than the run-out plus the
+    clearance from the shore of ``water`` (default the area), local frame, m.
+
+    A line ends a run-out short of the sailable water's edge so that the turn off it stays
+    inside; the band of that width along a shore the lines run into stays unmapped (it needs a
+    line along the shore, which this planner does not draw). Where the water reaches the run-out
+    beyond the area, this is the whole area. Coverage figures are judged against it.
+    """
+    sea = area if water is None else water
+    margin = run_out_m(limits or VehicleLimits()) + clearance_m + END_SLACK_M
+    out: Region | Polygon = area.intersection(sea.buffer(-margin))
+    return out
 
 
 def _check_region(region: object, what: str) -> Region:
@@ -192,10 +215,19 @@ def plan_lines(
     theta = min_width_heading_rad(region) if heading_rad is None else float(heading_rad)
     if not math.isfinite(theta):
         raise PlannerInputError(f"heading_rad = {heading_rad!r} must be finite")
-    margin = run_out_m(limits or VehicleLimits()) + clearance_m
+    margin = run_out_m(limits or VehicleLimits()) + clearance_m + END_SLACK_M
     sailable = sea.buffer(-margin)
-    rot = affinity.rotate(region, -theta, origin=(0.0, 0.0), use_radians=True)
     rot_sail = affinity.rotate(sailable, -theta, origin=(0.0, 0.0), use_radians=True)
+    # What the lines can map (mappable_area): where the area reaches the shore, the rows are laid
+    # over the part a run-out and the clearance off it, so no row is lost to the shore band.
+    rot = affinity.rotate(region, -theta, origin=(0.0, 0.0), use_radians=True).intersection(
+        rot_sail
+    )
+    if rot.is_empty or rot.area <= 0:
+        raise PlannerGeometryError(
+            f"the area cannot be sailed: no part of it is {margin:.1f} m from the shore (the "
+            "run-out a turn needs and the clearance), so no line can be laid in it"
+        )
     _, ymin, _, ymax = rot.bounds
     count = max(1, math.ceil((ymax - ymin) / spacing - 1e-9))
     mid = 0.5 * (ymin + ymax)
@@ -309,11 +341,13 @@ def holiday_lines(
 
 
 __all__ = [
+    "END_SLACK_M",
     "MIN_LINE_M",
     "Region",
     "SurveyLines",
     "holiday_lines",
     "line_spacing_m",
+    "mappable_area",
     "min_width_heading_rad",
     "plan_lines",
     "run_out_m",

@@ -284,6 +284,34 @@ def _square_in(
     return None
 
 
+def _bulb(
+    prev: np.ndarray,
+    exit_: np.ndarray,
+    entry: np.ndarray,
+    start: np.ndarray,
+    transits: Transits,
+    limits: VehicleLimits,
+) -> list[np.ndarray] | None:
+    """Two corners that turn a boat from one line onto an antiparallel one closer than its turns
+    allow (an infill line a few metres off its row): out to the side away from the next line,
+    round, and in from beyond it, a bulb of the lines' field rather than past the shore. The
+    first of a few sizes (``w`` off to each side, ``t`` along, forward of the run-out point or
+    back over the run-out) whose turns fit at the lowest speed and whose legs stay in the water;
+    None if none does."""
+    d = exit_ - prev
+    u = d / max(float(np.hypot(*d)), 1e-12)
+    n = np.array([-u[1], u[0]])
+    side = 1.0 if float(np.dot(entry - exit_, n)) >= 0 else -1.0
+    for w in (3.0, 5.0, 8.0, 12.0):
+        for t in (0.0, -2.0, 2.0, -4.0, 4.0, -8.0):
+            a = exit_ + t * u - side * w * n
+            b = entry + t * u + side * w * n
+            chain = np.stack([prev, exit_, a, b, entry, start])
+            if _fits(chain, limits) and transits.visible(chain[1:-2], chain[2:-1]).all():
+                return [a, b]
+    return None
+
+
 def on_line(
     lines: SurveyLines,
     visit: Visit,
@@ -379,6 +407,16 @@ def route_waypoints(
             if arrive is None:  # no room before the run-in: come in square (the transit re-routed)
                 square = _square_in(pts[-1], entry, exit_ - entry, run_out, transits, lim)
                 way, arrive = (np.asarray(square), []) if square else (way, [])
+            start = entry + run_out * (exit_ - entry) / max(
+                float(np.hypot(*(exit_ - entry))), 1e-12
+            )
+            if (
+                prev is not None
+                and not len(way)
+                and not arrive
+                and not _fits(np.stack([pts[-2], pts[-1], entry, start]), lim)
+            ):
+                arrive = _bulb(pts[-2], pts[-1], entry, start, transits, lim) or []
             pts.extend(way)
             pts.extend(arrive)
             if np.hypot(*(pts[-1] - entry)) > 1e-6:
