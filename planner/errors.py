@@ -38,6 +38,24 @@ class PlannerLegTooShortError(PlannerGeometryError):
         self.needed_m = needed_m
 
 
+class SurveyRouteError(PlannerGeometryError):
+    """A survey route cannot be sailed inside the water: the message names the place (local ENU
+    m, ``x_m``/``y_m``), the reason, and where known the boat and the line.
+
+    Raised when no transit inside the water joins two points, when a join between lines cannot
+    hold the turns it needs, or when a planned route would leave the water; ``--start`` (the
+    boats' positions) is the fix named when the start is the place."""
+
+    def __init__(
+        self, message: str, x_m: float, y_m: float, vessel: int | None = None, line: str = ""
+    ) -> None:
+        super().__init__(message)
+        self.x_m = x_m
+        self.y_m = y_m
+        self.vessel = vessel
+        self.line = line
+
+
 class GeofenceViolationError(PlannerError, ValueError):
     """The planned path leaves the water polygon."""
 

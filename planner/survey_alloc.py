@@ -26,7 +26,7 @@ import numpy as np
 import shapely
 import shapely.ops
 
-from planner.errors import PlannerError, PlannerGeometryError, PlannerInputError
+from planner.errors import PlannerError, PlannerGeometryError, PlannerInputError, SurveyRouteError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath
 from planner.survey_area import Region, SurveyLines, run_out_m
@@ -149,7 +149,17 @@ class _Setup:
     d_exit: np.ndarray  # (N, K): ... to its run-out (the block entered from its far end)
 
 
-def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float) -> _Setup:
+#: Node margins (times the run-out) tried in turn when a route leaves the water at a transit node.
+NODE_MARGINS = (1.0, 1.6, 2.5)
+
+
+def _setup(
+    lines: SurveyLines,
+    boats: list[Boat],
+    water: Region,
+    clearance_m: float,
+    node_scale: float = 1.0,
+) -> _Setup:
     if not boats:
         raise PlannerInputError("allocate: needs at least one boat")
     if len({b.vessel for b in boats}) != len(boats):
@@ -158,8 +168,19 @@ def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: fl
         )
     if not len(lines):
         raise PlannerInputError("allocate: no lines to allocate")
+    for b in boats:
+        if not water.covers(shapely.Point(b.xy_m)):
+            raise SurveyRouteError(
+                f"boat {b.vessel} starts at ({b.xy_m[0]:.1f}, {b.xy_m[1]:.1f}) m, outside the "
+                "water: give its position on the water (oceano survey --start LAT,LON)",
+                float(b.xy_m[0]),
+                float(b.xy_m[1]),
+                vessel=b.vessel,
+            )
     run_out = max(run_out_m(b.limits) for b in boats)
-    transits = Transits(water.buffer(-clearance_m) if clearance_m > 0 else water, run_out)
+    transits = Transits(
+        water.buffer(-clearance_m) if clearance_m > 0 else water, run_out, node_scale * run_out
+    )
     c = _costs(lines, snake(lines), run_out, transits)
     k, n = len(c.seq), len(boats)
     starts = np.repeat(np.array([b.xy_m for b in boats], dtype=float), k, 0)
@@ -394,7 +415,27 @@ def allocate(
     compare_equal_split : bool
         Also plan the equal split and return it if it planned faster.
     """
-    st = _setup(lines, boats, water, clearance_m)
+    last: SurveyRouteError | None = None
+    for scale in NODE_MARGINS:
+        try:
+            return _allocate(lines, boats, water, clearance_m, compare_equal_split, scale)
+        except SurveyRouteError as exc:
+            if exc.vessel is not None:  # a boat on land: no other graph helps
+                raise
+            last = exc
+    assert last is not None
+    raise last
+
+
+def _allocate(
+    lines: SurveyLines,
+    boats: list[Boat],
+    water: Region,
+    clearance_m: float,
+    compare_equal_split: bool,
+    node_scale: float,
+) -> SurveyPlan:
+    st = _setup(lines, boats, water, clearance_m, node_scale)
     pins = _pins(lines, boats, run_out_m_of(boats))
     if pins:
         return _allocate_pinned(lines, boats, water, clearance_m, compare_equal_split, pins)

@@ -37,6 +37,8 @@ MIN_LINE_M = 0.5
 #: Slack between a line's run-out point and the transit water's edge, m: the run-out then lies
 #: strictly inside the water the transits use, whatever the rounding of the buffers.
 END_SLACK_M = 0.5
+#: Passes of infill lines over what the rows leave uncovered.
+INFILL_PASSES = 3
 #: Smallest corner of a strip left uncovered by the lines that gets an infill line, m².
 INFILL_MIN_M2 = 1.0
 
@@ -235,16 +237,23 @@ def plan_lines(
     segs = _strip_lines(rot, rot_sail, offsets, spacing, np.arange(count, dtype=float))
     # A concave shore leaves corners of a strip that its centre line cannot reach (the line is
     # cut where the strip's middle meets land): infill lines along the same direction map them.
-    bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
-    residue = rot.difference(shapely.union_all(bands)) if bands else rot
-    for g in getattr(residue, "geoms", [residue]):
-        if not isinstance(g, Polygon) or g.area <= INFILL_MIN_M2:
-            continue
-        gy0, gy1 = g.bounds[1], g.bounds[3]
-        n = max(1, math.ceil((gy1 - gy0) / spacing - 1e-9))
-        offs = 0.5 * (gy0 + gy1) + (np.arange(n) - 0.5 * (n - 1)) * spacing
-        near = np.clip(np.round((offs - offsets[0]) / spacing), 0, count - 1) + 0.5
-        segs += _strip_lines(g, rot_sail, offs, spacing, near)
+    # A residue shaped like an L (a sliver along one row joined to one along a shore) is missed by
+    # lines centred on its extent: what is left after one pass gets another (at most three).
+    for _ in range(INFILL_PASSES):
+        bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
+        residue = rot.difference(shapely.union_all(bands)) if bands else rot
+        added: list[tuple[float, float, float, float]] = []
+        for g in getattr(residue, "geoms", [residue]):
+            if not isinstance(g, Polygon) or g.area <= INFILL_MIN_M2:
+                continue
+            gy0, gy1 = g.bounds[1], g.bounds[3]
+            n = max(1, math.ceil((gy1 - gy0) / spacing - 1e-9))
+            offs = 0.5 * (gy0 + gy1) + (np.arange(n) - 0.5 * (n - 1)) * spacing
+            near = np.clip(np.round((offs - offsets[0]) / spacing), 0, count - 1) + 0.5
+            added += [q for q in _strip_lines(g, rot_sail, offs, spacing, near) if q not in segs]
+        if not added:
+            break
+        segs += added
     segs.sort(key=lambda q: (q[3], q[0]))
     ids: list[str] = []
     piece = 0

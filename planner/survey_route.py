@@ -23,12 +23,15 @@ import shapely
 from scipy.sparse.csgraph import shortest_path
 from shapely.geometry import MultiPolygon, Polygon
 
-from planner.errors import PlannerGeometryError
+from planner.errors import PlannerGeometryError, PlannerLegTooShortError, SurveyRouteError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath, plan_path
 from planner.survey_area import SurveyLines
 from planner.turns import turn_shape
 
+#: How far a planned route may reach past the water the transits keep to (the shore less the
+#: clearance), m: rounding, never a turn past the shore.
+FENCE_SLACK_M = 0.05
 #: Largest number of visibility-graph nodes (vertices of the simplified water), for bounded time.
 MAX_NODES = 400
 
@@ -51,12 +54,17 @@ class Transits:
     margin_m : float
         Nodes of the visibility graph lie on the water shrunk by this much (the turns at them
         cut the corner towards the shore by less than this).
+    node_margin_m : float, optional
+        Shrink the water by this much instead for the nodes (a retry when a turn at a node of a
+        tight corner cut past the shore).
     """
 
-    def __init__(self, water: Polygon | MultiPolygon, margin_m: float) -> None:
+    def __init__(
+        self, water: Polygon | MultiPolygon, margin_m: float, node_margin_m: float | None = None
+    ) -> None:
         self.water = water
         shapely.prepare(water)
-        inner = water.buffer(-margin_m)
+        inner = water.buffer(-(margin_m if node_margin_m is None else node_margin_m))
         # Coarse: the nodes may move inwards by up to half the margin, and legs between them stay
         # long enough for the turns at both ends.
         tol = max(1.0, 0.5 * margin_m)
@@ -134,9 +142,22 @@ class Transits:
             return np.empty((0, 2))
         dist, chain = self._via_nodes(p, q)
         if not math.isfinite(dist):
-            raise PlannerGeometryError(
+            outside = [
+                f"({r[0]:.1f}, {r[1]:.1f}) m"
+                for r in (p, q)
+                if not shapely.covers(self.water, shapely.Point(r))
+            ]
+            why = (
+                f"{' and '.join(outside)} not in the water the transits keep to (the shore less "
+                "the clearance)"
+                if outside
+                else "the water between them is cut in two, or narrower than the turns need"
+            )
+            raise SurveyRouteError(
                 f"no transit inside the water from ({p[0]:.1f}, {p[1]:.1f}) m "
-                f"to ({q[0]:.1f}, {q[1]:.1f}) m"
+                f"to ({q[0]:.1f}, {q[1]:.1f}) m: {why}",
+                float(q[0]),
+                float(q[1]),
             )
         return self.nodes[chain]
 
@@ -487,7 +508,30 @@ def plan_route(
         When the waypoints cannot be joined by feasible turns (the planner's own checks).
     """
     wps, spans = route_waypoints(lines, visits, start_xy_m, run_out, transits, limits, heading_rad)
-    path = plan_path(wps, limits, spacing_m=spacing_m)
+    try:
+        path = plan_path(wps, limits, spacing_m=spacing_m)
+    except PlannerLegTooShortError as exc:
+        p = wps[min(exc.leg, len(wps) - 1)]
+        first = next((k for k, (a, b) in enumerate(spans) if b >= exc.leg), len(spans) - 1)
+        lid = lines.ids[visits[first].line] if visits else ""
+        raise SurveyRouteError(
+            f"the route cannot turn at ({p[0]:.1f}, {p[1]:.1f}) m near line {lid}: {exc}",
+            float(p[0]),
+            float(p[1]),
+            line=lid,
+        ) from exc
+    fence = transits.water.buffer(FENCE_SLACK_M)
+    xy = np.column_stack([path.x_m, path.y_m])
+    if not fence.covers(shapely.LineString(xy)):
+        out = ~shapely.covers(fence, shapely.points(xy))
+        k = int(np.argmax(out)) if out.any() else 0
+        raise SurveyRouteError(
+            f"the route leaves the water at ({xy[k, 0]:.1f}, {xy[k, 1]:.1f}) m, "
+            f"{path.pieces.describe_element(float(path.s_m[k]))} (a turn cuts a corner of "
+            "the shore by more than the clearance)",
+            float(xy[k, 0]),
+            float(xy[k, 1]),
+        )
     t = path_times_s(path)
     t_start = np.empty(len(visits))
     t_end = np.empty(len(visits))
