@@ -30,8 +30,19 @@ from planner.errors import PlannerError, PlannerGeometryError, PlannerInputError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath
 from planner.survey_area import Region, SurveyLines, run_out_m
-from planner.survey_route import Transits, Visit, line_ends, merges_straight, on_line, plan_route
+from planner.survey_cover import along_lines_m
+from planner.survey_route import (
+    REPEAT_PENALTY,
+    Transits,
+    Visit,
+    line_ends,
+    merges_straight,
+    on_line,
+    plan_route,
+)
 
+#: A boat sails its lines at most this much longer than they are (BoatPlan.sailed_bound_m).
+LINE_FACTOR = 1.05
 #: Stand-in length of a transit that does not exist, m (so sums stay finite).
 UNREACHABLE_M = 1e9
 
@@ -62,6 +73,20 @@ class BoatPlan:
     path: PlannedPath | None
     t_start_s: np.ndarray
     t_end_s: np.ndarray
+    #: Length of the boat's lines, m.
+    lines_m: float = 0.0
+    #: Length of everything else on its waypoint polyline (transits, joins, run-ins, run-outs),
+    #: m: the turns cut its corners, so the planned path is no longer than lines + transits.
+    transit_m: float = 0.0
+    #: Metres its transits run along survey lines (any boat's; :func:`along_lines_m`): what it
+    #: re-sails of covered work. The transits go round or across lines where the water allows.
+    repeat_m: float = 0.0
+
+    @property
+    def sailed_bound_m(self) -> float:
+        """What the route builder promises the boat sails, m: ``LINE_FACTOR`` times its lines
+        plus its transits' own length (:attr:`transit_m`)."""
+        return LINE_FACTOR * self.lines_m + self.transit_m
 
     @property
     def duration_s(self) -> float:
@@ -95,6 +120,38 @@ class SurveyPlan:
             for b in self.boats
             for k, v in enumerate(b.visits)
         }
+
+
+def boat_plan(
+    lines: SurveyLines,
+    vessel: int,
+    visits: list[Visit],
+    path: PlannedPath,
+    t_start_s: np.ndarray,
+    t_end_s: np.ndarray,
+) -> BoatPlan:
+    """A :class:`BoatPlan` with its figures: the lines' length, the transits' length and the
+    metres of transit along lines, from the path's waypoint polyline."""
+    wp = path.waypoints_xy_m
+    a, b = wp[:-1], wp[1:]
+    own = lines.xy_m[[v.line for v in visits]]  # (V, 2, 2)
+    ab = np.stack([a, b], axis=1)[:, None]  # (E, 1, 2, 2)
+    same = np.abs(ab - own[None]).max(axis=(2, 3)) < 1e-3
+    flipped = np.abs(ab - own[None, :, ::-1]).max(axis=(2, 3)) < 1e-3
+    on_line = (same | flipped).any(axis=1)
+    leg = np.hypot(*(b - a).T)
+    lines_m = float(lines.length_m[[v.line for v in visits]].sum())
+    repeat = along_lines_m(lines.xy_m, a[~on_line], b[~on_line], 0.5 * lines.spacing_m)
+    return BoatPlan(
+        vessel,
+        tuple(visits),
+        path,
+        t_start_s,
+        t_end_s,
+        lines_m,
+        float(leg[~on_line].sum()),
+        float(repeat.sum()),
+    )
 
 
 def snake(lines: SurveyLines) -> list[Visit]:
@@ -149,8 +206,10 @@ class _Setup:
     d_exit: np.ndarray  # (N, K): ... to its run-out (the block entered from its far end)
 
 
-#: Node margins (times the run-out) tried in turn when a route leaves the water at a transit node.
-NODE_MARGINS = (1.0, 1.6, 2.5)
+#: Transit graphs tried in turn while a route cannot be sailed: (node margin in run-outs, penalty
+#: on metres along lines). Nodes farther from the shore keep the turns at them off it; a graph
+#: that may run along lines keeps transits through a tight field short enough for their turns.
+TRANSIT_TRIES = ((1.0, 1.0), (1.6, 1.0), (1.0, 0.0), (2.5, 0.0))
 
 
 def _setup(
@@ -159,6 +218,7 @@ def _setup(
     water: Region,
     clearance_m: float,
     node_scale: float = 1.0,
+    penalty: float = REPEAT_PENALTY,
 ) -> _Setup:
     if not boats:
         raise PlannerInputError("allocate: needs at least one boat")
@@ -179,11 +239,15 @@ def _setup(
             )
     run_out = max(run_out_m(b.limits) for b in boats)
     transits = Transits(
-        water.buffer(-clearance_m) if clearance_m > 0 else water, run_out, node_scale * run_out
+        water.buffer(-clearance_m) if clearance_m > 0 else water,
+        run_out,
+        node_scale * run_out,
+        lines=lines,
+        repeat_penalty=penalty,
     )
     c = _costs(lines, snake(lines), run_out, transits)
     k, n = len(c.seq), len(boats)
-    starts = np.repeat(np.array([b.xy_m for b in boats], dtype=float), k, 0)
+    starts = np.repeat(np.array([transits.inside(b.xy_m) for b in boats], dtype=float), k, 0)
     d_entry = np.minimum(
         transits.distance_m(starts, np.tile(c.entry, (n, 1))), UNREACHABLE_M
     ).reshape(n, k)
@@ -293,7 +357,7 @@ def _plan_blocks(
             # the approach to this end does not fit the boat's turns from where it is: the other end
             visits = [Visit(v.line, not v.forward) for v in reversed(visits)]
             path, ts, te = plan_route(lines, visits, *boat_args, heading_rad=boat.heading_rad)
-        out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
+        out.append(boat_plan(lines, boat.vessel, visits, path, ts, te))
         lo = hi
     return sorted(out, key=lambda p: p.vessel)
 
@@ -388,7 +452,7 @@ def _allocate_pinned(
             st.transits,
             heading_rad=boat.heading_rad,
         )
-        out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
+        out.append(boat_plan(lines, boat.vessel, visits, path, ts, te))
     bound = lower_bound_s(lines, boats, st)
     span = max(p.duration_s for p in out)
     return SurveyPlan(
@@ -416,9 +480,9 @@ def allocate(
         Also plan the equal split and return it if it planned faster.
     """
     last: SurveyRouteError | None = None
-    for scale in NODE_MARGINS:
+    for scale, penalty in TRANSIT_TRIES:
         try:
-            return _allocate(lines, boats, water, clearance_m, compare_equal_split, scale)
+            return _allocate(lines, boats, water, clearance_m, compare_equal_split, scale, penalty)
         except SurveyRouteError as exc:
             if exc.vessel is not None:  # a boat on land: no other graph helps
                 raise
@@ -434,8 +498,9 @@ def _allocate(
     clearance_m: float,
     compare_equal_split: bool,
     node_scale: float,
+    penalty: float,
 ) -> SurveyPlan:
-    st = _setup(lines, boats, water, clearance_m, node_scale)
+    st = _setup(lines, boats, water, clearance_m, node_scale, penalty)
     pins = _pins(lines, boats, run_out_m_of(boats))
     if pins:
         return _allocate_pinned(lines, boats, water, clearance_m, compare_equal_split, pins)
@@ -562,10 +627,12 @@ def water_starts(
 
 
 __all__ = [
+    "LINE_FACTOR",
     "Boat",
     "BoatPlan",
     "SurveyPlan",
     "allocate",
+    "boat_plan",
     "equal_split",
     "lower_bound_s",
     "snake",

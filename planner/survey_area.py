@@ -37,6 +37,10 @@ MIN_LINE_M = 0.5
 #: Slack between a line's run-out point and the transit water's edge, m: the run-out then lies
 #: strictly inside the water the transits use, whatever the rounding of the buffers.
 END_SLACK_M = 0.5
+#: Smallest uncovered piece that gets an infill line, as a fraction of what the lines can map:
+#: 1/10 of the 99.9 % coverage the lines are held to (slivers along a round island add up to
+#: less than that; each would cost a line's two turns).
+INFILL_MIN_FRACTION = 1e-4
 #: Passes of infill lines over what the rows leave uncovered.
 INFILL_PASSES = 3
 #: Smallest corner of a strip left uncovered by the lines that gets an infill line, m².
@@ -239,12 +243,14 @@ def plan_lines(
     # cut where the strip's middle meets land): infill lines along the same direction map them.
     # A residue shaped like an L (a sliver along one row joined to one along a shore) is missed by
     # lines centred on its extent: what is left after one pass gets another (at most three).
+    # a sliver along a curved shore is not worth the two turns of a line over it
+    least_m2 = max(INFILL_MIN_M2, INFILL_MIN_FRACTION * rot.area)
     for _ in range(INFILL_PASSES):
         bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
         residue = rot.difference(shapely.union_all(bands)) if bands else rot
         added: list[tuple[float, float, float, float]] = []
         for g in getattr(residue, "geoms", [residue]):
-            if not isinstance(g, Polygon) or g.area <= INFILL_MIN_M2:
+            if not isinstance(g, Polygon) or g.area <= least_m2:
                 continue
             gy0, gy1 = g.bounds[1], g.bounds[3]
             n = max(1, math.ceil((gy1 - gy0) / spacing - 1e-9))

@@ -247,11 +247,57 @@ def cross_track_stats(
     }
 
 
+def _interval(f0: np.ndarray, f1: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Where ``lo <= f0 + t f1 <= hi`` for t in [0, 1]: (..., 2) ``[t0, t1]`` (t0 > t1: nowhere)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (lo - f0) / f1, (hi - f0) / f1
+    flat = np.abs(f1) < 1e-12
+    inside = (f0 >= lo) & (f0 <= hi)
+    t0 = np.where(flat, np.where(inside, 0.0, 1.0), np.minimum(ta, tb))
+    t1 = np.where(flat, np.where(inside, 1.0, 0.0), np.maximum(ta, tb))
+    return np.stack([np.maximum(t0, 0.0), np.minimum(t1, 1.0)], axis=-1)
+
+
+def along_lines_m(
+    line_xy_m: np.ndarray,
+    a_m: np.ndarray,
+    b_m: np.ndarray,
+    half_width_m: float,
+    max_off_rad: float = ALONG_LINE_RAD,
+) -> np.ndarray:
+    """Metres of each straight segment ``a[e] → b[e]`` sailed along each line: the part of it
+    within ``half_width_m`` of the line, between its ends, when it runs within ``max_off_rad``
+    of the line's direction (either way), measured along the line; shape (E, K).
+
+    The measure of :func:`cross_track_stats` (and of the survey e2e) on segments instead of
+    samples, exact and vectorised: what a transit re-sails of lines already covered.
+    """
+    ln = np.asarray(line_xy_m, float).reshape(-1, 2, 2)
+    a = np.asarray(a_m, float).reshape(-1, 1, 2)
+    b = np.asarray(b_m, float).reshape(-1, 1, 2)
+    d = ln[:, 1] - ln[:, 0]
+    length = np.hypot(d[:, 0], d[:, 1])
+    u = d / np.maximum(length, 1e-12)[:, None]
+    n = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    rel = a - ln[None, :, 0]  # (E, K, 2)
+    seg = b - a  # (E, 1, 2)
+    s0, s1 = (rel * u).sum(-1), (seg * u).sum(-1)
+    c0, c1 = (rel * n).sum(-1), (seg * n).sum(-1)
+    seg_len = np.hypot(seg[..., 0], seg[..., 1])
+    ts = _interval(s0, s1, np.zeros_like(s0), np.broadcast_to(length, s0.shape))
+    tc = _interval(c0, c1, -half_width_m, half_width_m)
+    t = np.clip(np.minimum(ts[..., 1], tc[..., 1]) - np.maximum(ts[..., 0], tc[..., 0]), 0, None)
+    along = np.abs(s1) >= math.cos(max_off_rad) * seg_len - 1e-12
+    out: np.ndarray = np.where(along, t * np.abs(s1), 0.0)
+    return out
+
+
 __all__ = [
     "ALONG_LINE_RAD",
     "MAX_CURVATURE_1PM",
     "MIN_HOLIDAY_M2",
     "LineCoverage",
+    "along_lines_m",
     "coverage_fraction",
     "cross_track_stats",
     "holiday_polygons",

@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 import shapely
+import shapely.ops
 from scipy.sparse.csgraph import shortest_path
 from shapely.geometry import MultiPolygon, Polygon
 
@@ -27,11 +29,16 @@ from planner.errors import PlannerGeometryError, PlannerLegTooShortError, Survey
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath, plan_path
 from planner.survey_area import SurveyLines
+from planner.survey_cover import along_lines_m
 from planner.turns import turn_shape
 
 #: How far a planned route may reach past the water the transits keep to (the shore less the
 #: clearance), m: rounding, never a turn past the shore.
 FENCE_SLACK_M = 0.05
+#: Each metre a transit runs along a line counts this much more than a metre off the lines.
+REPEAT_PENALTY = 1.0
+#: Metres along lines a straight transit may run before a way round is looked for, m.
+MAX_REPEAT_M = 1.0
 #: Largest number of visibility-graph nodes (vertices of the simplified water), for bounded time.
 MAX_NODES = 400
 
@@ -60,9 +67,16 @@ class Transits:
     """
 
     def __init__(
-        self, water: Polygon | MultiPolygon, margin_m: float, node_margin_m: float | None = None
+        self,
+        water: Polygon | MultiPolygon,
+        margin_m: float,
+        node_margin_m: float | None = None,
+        lines: SurveyLines | None = None,
+        repeat_penalty: float = REPEAT_PENALTY,
     ) -> None:
         self.water = water
+        self.lines = lines
+        self.repeat_penalty = repeat_penalty
         shapely.prepare(water)
         inner = water.buffer(-(margin_m if node_margin_m is None else node_margin_m))
         # Coarse: the nodes may move inwards by up to half the margin, and legs between them stay
@@ -82,13 +96,24 @@ class Transits:
             i, j = np.triu_indices(n, 1)
             vis = self.visible(nodes[i], nodes[j])
             w = np.full((n, n), np.inf)
-            d = np.hypot(*(nodes[i] - nodes[j]).T)
+            d = self._cost(nodes[i], nodes[j])
             w[i[vis], j[vis]] = d[vis]
             w[j[vis], i[vis]] = d[vis]
             np.fill_diagonal(w, 0.0)
             self._dist, self._pred = shortest_path(
                 w, method="D", directed=False, return_predecessors=True
             )
+
+    def inside(self, p: np.ndarray | tuple[float, float]) -> np.ndarray:
+        """``p`` if it lies in the transit water, else the nearest point half a metre inside it
+        (a boat waiting nearer the shore than the clearance first heads out there), shape (2,)."""
+        q = np.asarray(p, float)
+        point = shapely.Point(q)
+        if shapely.covers(self.water, point):
+            return q
+        core = self.water.buffer(-0.5)
+        near = shapely.ops.nearest_points(core if not core.is_empty else self.water, point)[0]
+        return np.array([near.x, near.y])
 
     def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Whether each straight segment ``a[k] → b[k]`` stays inside the water, shape (K,)."""
@@ -98,13 +123,38 @@ class Transits:
         inside: np.ndarray = same | shapely.covers(self.water, segs)
         return inside
 
+    def repeat_m(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Metres each segment ``a[k] → b[k]`` runs along the lines (:func:`along_lines_m` over
+        half a spacing), shape (K,); zeros without lines."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        if self.lines is None or not len(self.lines):
+            return np.zeros(len(a))
+        out: np.ndarray = along_lines_m(self.lines.xy_m, a, b, 0.5 * self.lines.spacing_m).sum(
+            axis=1
+        )
+        return out
+
+    def _cost(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Length of each segment plus the penalty on the metres it runs along lines, m."""
+        cost: np.ndarray = np.hypot(*(np.atleast_2d(a) - np.atleast_2d(b)).T)
+        if self.lines is not None and self.repeat_penalty > 0:
+            cost = cost + self.repeat_penalty * self.repeat_m(a, b)
+        return cost
+
     def distance_m(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Shortest transit from each ``a[k]`` to ``b[k]``, m (inf: none), shape (K,)."""
+        """Length of the shortest transit from each ``a[k]`` to ``b[k]``, m (inf: none), shape
+        (K,): straight where the water allows (the allocator's estimate; :meth:`polyline` may
+        go a little longer round lines)."""
         a, b = np.atleast_2d(np.asarray(a, float)), np.atleast_2d(np.asarray(b, float))
         out = np.hypot(*(a - b).T)
-        blocked = np.flatnonzero(~self.visible(a, b))
-        for k in blocked.tolist():
-            out[k] = self._via_nodes(a[k], b[k])[0]
+        direct = self.visible(a, b)
+        for k in np.flatnonzero(~direct).tolist():
+            chain = self.polyline(a[k], b[k], strict=False)
+            if chain is None:
+                out[k] = math.inf
+                continue
+            pts = np.vstack([a[k], chain, b[k]])
+            out[k] = float(np.hypot(*np.diff(pts, axis=0).T).sum())
         distance: np.ndarray = out
         return distance
 
@@ -116,8 +166,8 @@ class Transits:
         vq = np.flatnonzero(self.visible(self.nodes, np.repeat(q[None], n, 0)))
         if not len(vp) or not len(vq):
             return math.inf, []
-        dp = np.hypot(*(self.nodes[vp] - p).T)
-        dq = np.hypot(*(self.nodes[vq] - q).T)
+        dp = self._cost(np.repeat(p[None], len(vp), 0), self.nodes[vp])
+        dq = self._cost(self.nodes[vq], np.repeat(q[None], len(vq), 0))
         total = dp[:, None] + self._dist[np.ix_(vp, vq)] + dq[None, :]
         k = int(np.argmin(total))
         best = float(total.flat[k])
@@ -129,18 +179,32 @@ class Transits:
             chain.append(int(self._pred[a, chain[-1]]))
         return best, chain[::-1]
 
-    def polyline(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Intermediate points of the shortest transit ``p → q`` (none when direct), shape (J, 2).
+    @overload
+    def polyline(self, p: np.ndarray, q: np.ndarray) -> np.ndarray: ...
+    @overload
+    def polyline(self, p: np.ndarray, q: np.ndarray, strict: bool) -> np.ndarray | None: ...
+
+    def polyline(self, p: np.ndarray, q: np.ndarray, strict: bool = True) -> np.ndarray | None:
+        """Intermediate points of the cheapest transit ``p → q`` (none when direct), shape (J, 2):
+        the shortest inside the water, each metre it runs along a line (re-sailing covered
+        work) counted ``1 + repeat_penalty`` times, so it goes round or across the lines where
+        the water allows.
 
         Raises
         ------
-        PlannerGeometryError
-            When no transit inside the water joins them.
+        SurveyRouteError
+            When no transit inside the water joins them (``strict``; else None).
         """
         p, q = np.asarray(p, float), np.asarray(q, float)
         if self.visible(p, q)[0]:
-            return np.empty((0, 2))
+            direct = float(self._cost(p, q)[0])
+            if direct - float(np.hypot(*(q - p))) <= self.repeat_penalty * MAX_REPEAT_M:
+                return np.empty((0, 2))
+            dist, chain = self._via_nodes(p, q)
+            return np.empty((0, 2)) if dist >= direct else self.nodes[chain]
         dist, chain = self._via_nodes(p, q)
+        if not math.isfinite(dist) and not strict:
+            return None
         if not math.isfinite(dist):
             outside = [
                 f"({r[0]:.1f}, {r[1]:.1f}) m"
@@ -378,6 +442,9 @@ def route_waypoints(
         run-in and run-out points; a straight merge shares them with its neighbour).
     """
     pts: list[np.ndarray] = [np.asarray(start_xy_m, float)]
+    out_there = transits.inside(pts[0])
+    if np.hypot(*(out_there - pts[0])) > 1e-6:
+        pts.append(out_there)  # nearer the shore than the clearance: head out first
     spans: list[tuple[int, int]] = []
     prev: Visit | None = None
     for v in visits:

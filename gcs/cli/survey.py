@@ -5,9 +5,14 @@ AREA is a GeoJSON area file (format: :mod:`planner.survey_io`) or a bundled area
 unless ``--line-heading`` is given, or imported with ``--lines FILE`` (GeoJSON with ``line_id``
 or CSV ``line_id,start_lat,start_lon,end_lat,end_lon``). They go to ``--boats N`` boats (vessel
 ids 1..N) or the ``--vessels`` listed, waiting on the water just outside the area, balanced by
-the time to finish. Prints per-boat length and time and the makespan (and the equal split's);
+the time to finish; ``--start LAT,LON[;LAT,LON...]`` says where the boats are (one position a
+boat), else they wait on the water around the area or, when the area is the water itself, on
+the first line of their share (:func:`planner.survey_alloc.water_starts`).
+Prints per-boat length and time and the makespan (and the equal split's);
 ``--out DIR`` writes ``boat_<id>.geojson`` per boat and ``lines.csv``; ``--plot`` a PNG.
-Exit status 1 with the planner's message on a bad file or an infeasible plan.
+Exit status 1 with the planner's message on a bad file or an infeasible plan (a
+:class:`planner.errors.SurveyRouteError` names the place, the reason and, for a start off the
+water, ``--start``).
 
 ``--merge BOAT_LOG... --tlog FILE.tlog --out DIR`` (after recovery; :mod:`gcs.survey.merge`): the
 final grid from the boats' sounding logs, each sounding re-georeferenced with the GCS's fused
@@ -43,6 +48,26 @@ def _vessels(text: str) -> list[int]:
     return ids
 
 
+def _starts(text: str) -> list[tuple[float, float]]:
+    """``LAT,LON[;LAT,LON...]`` (degrees) as (lat, lon) pairs."""
+    out = []
+    for part in (p for p in text.split(";") if p.strip()):
+        try:
+            lat, lon = (float(x) for x in part.split(","))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"--start {text!r}: expected LAT,LON[;LAT,LON...] in degrees, got {part!r}"
+            ) from None
+        if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
+            raise argparse.ArgumentTypeError(
+                f"--start {part!r}: latitude or longitude out of range"
+            )
+        out.append((lat, lon))
+    if not out:
+        raise argparse.ArgumentTypeError(f"--start {text!r}: expected LAT,LON[;LAT,LON...]")
+    return out
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "area", metavar="AREA", nargs="?", help="GeoJSON area file or bundled area name (limfjord)"
@@ -67,6 +92,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="number of boats (vessel ids 1..N; default 2)",
     )
     who.add_argument("--vessels", type=_vessels, metavar="IDS", help="vessel ids, comma-separated")
+    parser.add_argument(
+        "--start",
+        type=_starts,
+        metavar="LAT,LON[;LAT,LON...]",
+        help="where the boats are, one position a boat in degrees (default: spread on the water "
+        "around the area, or when the area is the water itself, on the first line of each "
+        "boat's share; planner.survey_alloc.water_starts)",
+    )
     parser.add_argument(
         "--swath", type=float, default=40.0, metavar="M", help="sensor swath width, m (default 40)"
     )
@@ -149,10 +182,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from dialect.units import compass_deg, enu_from_compass_deg
     from planner.errors import PlannerError
+    from planner.geodesy import to_local
     from planner.geofence import load_geofence
-    from planner.survey_alloc import Boat, allocate, start_positions
+    from planner.survey_alloc import Boat, allocate, water_starts
     from planner.survey_area import plan_lines, swath_from_depth_m
     from planner.survey_io import import_run_lines, load_area, write_plan
 
@@ -163,7 +199,16 @@ def run(args: argparse.Namespace) -> int:
     if not args.area:
         print("oceano survey: give AREA (or --report STATE_DB)", file=sys.stderr)
         return 2
+    if args.start and args.boats is None and not args.vessels:
+        args.boats = len(args.start)
     ids = args.vessels or list(range(1, (args.boats or 2) + 1))
+    if args.start and len(args.start) != len(ids):
+        print(
+            f"oceano survey: --start gives {len(args.start)} positions for {len(ids)} boats: "
+            "give one a boat",
+            file=sys.stderr,
+        )
+        return 2
     if args.boats is not None and not 1 <= args.boats <= 64:
         print(f"oceano survey: --boats {args.boats}: expected 1..64", file=sys.stderr)
         return 2
@@ -180,7 +225,12 @@ def run(args: argparse.Namespace) -> int:
         else:
             heading = None if args.line_heading is None else enu_from_compass_deg(args.line_heading)
             lines = plan_lines(area.area, swath, args.overlap, heading_rad=heading, water=water)
-        starts = start_positions(area.area, water, len(ids), 30.0)
+        if args.start:
+            lat, lon = zip(*args.start)
+            x, y = to_local(np.array(lat), np.array(lon), area.origin)
+            starts = [(float(a), float(b)) for a, b in zip(x, y)]
+        else:
+            starts = water_starts(area.area, water, lines, len(ids))
         plan = allocate(lines, [Boat(v, xy) for v, xy in zip(ids, starts)], water)
     except (PlannerError, OSError) as exc:
         print(f"oceano survey: {exc}", file=sys.stderr)

@@ -93,6 +93,8 @@ def random_case(seed: int) -> Case:
     overlap = float(rng.uniform(0.0, 0.3))
     neck = 3.0 * swath
     shape = _shape(kind, rng, neck)
+    if shape.is_empty or shape.area < neck * neck:  # an opening that ate the star: a box
+        shape = box(0.0, 0.0, 5.0 * neck, 3.0 * neck)
     shape = affinity.rotate(shape, float(rng.uniform(0, 360)), origin=(0, 0))
     water = shape if itself else shape.buffer(MARGIN_M + rng.uniform(10.0, 60.0), quad_segs=8)
     area = shape
