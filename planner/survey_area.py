@@ -245,7 +245,7 @@ def plan_lines(
     # lines centred on its extent: what is left after one pass gets another (at most three).
     # a sliver along a curved shore is not worth the two turns of a line over it
     least_m2 = max(INFILL_MIN_M2, INFILL_MIN_FRACTION * rot.area)
-    for _ in range(INFILL_PASSES):
+    for npass in range(INFILL_PASSES):
         bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
         residue = rot.difference(shapely.union_all(bands)) if bands else rot
         added: list[tuple[float, float, float, float]] = []
@@ -255,9 +255,16 @@ def plan_lines(
             gy0, gy1 = g.bounds[1], g.bounds[3]
             n = max(1, math.ceil((gy1 - gy0) / spacing - 1e-9))
             offs = 0.5 * (gy0 + gy1) + (np.arange(n) - 0.5 * (n - 1)) * spacing
+            if npass:  # what the first pass missed: one line where it is longest across
+                ys = gy0 + (np.arange(8) + 0.5) / 8.0 * (gy1 - gy0)
+                gx0, _, gx1, _ = g.bounds
+                cuts = shapely.intersection(
+                    g, shapely.linestrings([[(gx0 - 1.0, y), (gx1 + 1.0, y)] for y in ys])
+                )
+                offs = ys[[int(np.argmax(shapely.length(cuts)))]]
             near = np.clip(np.round((offs - offsets[0]) / spacing), 0, count - 1) + 0.5
             added += [q for q in _strip_lines(g, rot_sail, offs, spacing, near) if q not in segs]
-        if not added:
+        if not added and npass:
             break
         segs += added
     segs.sort(key=lambda q: (q[3], q[0]))

@@ -279,16 +279,20 @@ def along_lines_m(
     length = np.hypot(d[:, 0], d[:, 1])
     u = d / np.maximum(length, 1e-12)[:, None]
     n = np.stack([-u[:, 1], u[:, 0]], axis=1)
-    rel = a - ln[None, :, 0]  # (E, K, 2)
     seg = b - a  # (E, 1, 2)
-    s0, s1 = (rel * u).sum(-1), (seg * u).sum(-1)
-    c0, c1 = (rel * n).sum(-1), (seg * n).sum(-1)
+    s1 = seg[..., 0] * u[:, 0] + seg[..., 1] * u[:, 1]  # (E, K)
     seg_len = np.hypot(seg[..., 0], seg[..., 1])
+    along = np.abs(s1) >= math.cos(max_off_rad) * seg_len - 1e-12
+    out: np.ndarray = np.zeros(s1.shape)
+    if not along.any():  # most joins run across the lines: nothing to measure
+        return out
+    rel = a - ln[None, :, 0]  # (E, K, 2)
+    s0 = (rel * u).sum(-1)
+    c0, c1 = (rel * n).sum(-1), (seg * n).sum(-1)
     ts = _interval(s0, s1, np.zeros_like(s0), np.broadcast_to(length, s0.shape))
     tc = _interval(c0, c1, -half_width_m, half_width_m)
     t = np.clip(np.minimum(ts[..., 1], tc[..., 1]) - np.maximum(ts[..., 0], tc[..., 0]), 0, None)
-    along = np.abs(s1) >= math.cos(max_off_rad) * seg_len - 1e-12
-    out: np.ndarray = np.where(along, t * np.abs(s1), 0.0)
+    out[along] = (t * np.abs(s1))[along]
     return out
 
 

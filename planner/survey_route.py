@@ -77,6 +77,7 @@ class Transits:
         self.water = water
         self.lines = lines
         self.repeat_penalty = repeat_penalty
+        self._memo: dict[tuple[bytes, bytes], tuple[float, list[int]]] = {}
         shapely.prepare(water)
         inner = water.buffer(-(margin_m if node_margin_m is None else node_margin_m))
         # Coarse: the nodes may move inwards by up to half the margin, and legs between them stay
@@ -88,6 +89,15 @@ class Transits:
         while len(nodes) > MAX_NODES:
             tol *= 2.0
             nodes = np.concatenate(_rings(inner.simplify(tol)))
+        if lines is not None and len(lines) and repeat_penalty > 0 and not inner.is_empty:
+            # the corners of the lines' field, just outside their cells: a transit that would
+            # run along lines can go round the field instead
+            hull = shapely.MultiPoint(lines.xy_m.reshape(-1, 2)).convex_hull
+            field = hull.buffer(0.5 * lines.spacing_m + 2.0, join_style="mitre")
+            corners = np.asarray(field.exterior.coords)[:-1] if field.geom_type == "Polygon" else []
+            keep = [c for c in corners if inner.covers(shapely.Point(c))]
+            if keep:
+                nodes = np.vstack([nodes, keep])
         self.nodes = nodes
         n = len(nodes)
         self._dist = np.zeros((0, 0))
@@ -159,6 +169,12 @@ class Transits:
         return distance
 
     def _via_nodes(self, p: np.ndarray, q: np.ndarray) -> tuple[float, list[int]]:
+        key = (p.tobytes(), q.tobytes())
+        if key not in self._memo:  # the balanced plan and the equal split ask the same ones
+            self._memo[key] = self._via_nodes_uncached(p, q)
+        return self._memo[key]
+
+    def _via_nodes_uncached(self, p: np.ndarray, q: np.ndarray) -> tuple[float, list[int]]:
         n = len(self.nodes)
         if n == 0:
             return math.inf, []

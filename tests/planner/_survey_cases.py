@@ -45,6 +45,7 @@ class Case:
 
 
 def _shape(kind: str, rng: np.random.Generator, neck_m: float) -> Polygon:
+    # arms and lobes at least a neck wide; 250-650 m across (more for wide necks)
     size = rng.uniform(max(250.0, 4.0 * neck_m), max(650.0, 5.0 * neck_m))
     if kind == "convex":
         pts = rng.uniform(0.0, size, (int(rng.integers(4, 10)), 2)) * [1.0, rng.uniform(0.5, 1.0)]
@@ -85,11 +86,13 @@ def _largest(g) -> Polygon:
     return max(getattr(g, "geoms", [g]), key=lambda p: p.area)
 
 
-def random_case(seed: int) -> Case:
+def random_case(seed: int, small: bool = False) -> Case:
+    """Case ``seed`` (its kind and whether it is the water itself cycle with the seed); ``small``:
+    swaths of 30-60 m (a dozen or two rows: the suite's cheap cases), else 15-60 m."""
     rng = np.random.default_rng(seed)
     kind = KINDS[seed % len(KINDS)]
     itself = bool((seed // len(KINDS)) % 2)
-    swath = float(rng.uniform(15.0, 60.0))
+    swath = float(rng.uniform(30.0, 60.0) if small else rng.uniform(15.0, 60.0))
     overlap = float(rng.uniform(0.0, 0.3))
     neck = 3.0 * swath
     shape = _shape(kind, rng, neck)
@@ -170,3 +173,35 @@ def judge(case: Case, starts: bool = False) -> Outcome:
         coverage_fraction(target, fp) if target.area > 0 else 1.0,
         coverage_fraction(case.area, fp),
     )
+
+
+def sweep(seeds: range, small: bool) -> dict[str, object]:
+    """Plan every case of ``seeds`` and gather the figures (the README's, the property test's)."""
+    outcomes = [judge(random_case(s, small)) for s in seeds]
+    ok = [o for o in outcomes if o.error is None]
+    times = np.array([o.seconds for o in outcomes])
+    lines_m = sum(b.lines_m for o in ok for b in o.plan.boats)  # type: ignore[union-attr]
+    repeat_m = sum(b.repeat_m for o in ok for b in o.plan.boats)  # type: ignore[union-attr]
+    return {
+        "cases": len(outcomes),
+        "errors": [
+            (o.case.seed, type(o.error).__name__, str(o.error)) for o in outcomes if o.error
+        ],
+        "outside": [o.case.seed for o in ok if not o.inside],
+        "short": [(o.case.seed, round(o.coverage, 5)) for o in ok if o.coverage < 0.999],
+        "least_coverage": min((o.coverage for o in ok), default=1.0),
+        "area_coverage_median": float(np.median([o.area_coverage for o in ok])),
+        "repeat_share": repeat_m / max(lines_m, 1e-9),
+        "seconds_median": float(np.median(times)),
+        "seconds_p95": float(np.percentile(times, 95)),
+        "seconds_total": float(times.sum()),
+    }
+
+
+if __name__ == "__main__":  # the big sweep: python -m tests.planner._survey_cases [N] [--small]
+    import sys
+
+    n = int(next((a for a in sys.argv[1:] if a.isdigit()), "500"))
+    fig = sweep(range(n), "--small" in sys.argv)
+    for key, value in fig.items():
+        print(f"{key}: {value}")
