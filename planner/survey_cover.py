@@ -247,7 +247,9 @@ def cross_track_stats(
     }
 
 
-def _interval(f0: np.ndarray, f1: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def _interval(
+    f0: np.ndarray, f1: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float
+) -> np.ndarray:
     """Where ``lo <= f0 + t f1 <= hi`` for t in [0, 1]: (..., 2) ``[t0, t1]`` (t0 > t1: nowhere)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         ta, tb = (lo - f0) / f1, (hi - f0) / f1
@@ -284,15 +286,17 @@ def along_lines_m(
     seg_len = np.hypot(seg[..., 0], seg[..., 1])
     along = np.abs(s1) >= math.cos(max_off_rad) * seg_len - 1e-12
     out: np.ndarray = np.zeros(s1.shape)
-    if not along.any():  # most joins run across the lines: nothing to measure
+    rows = np.flatnonzero(along.any(axis=1))
+    if not len(rows):  # most joins run across the lines: nothing to measure
         return out
-    rel = a - ln[None, :, 0]  # (E, K, 2)
+    a, seg, s1, along = a[rows], seg[rows], s1[rows], along[rows]
+    rel = a - ln[None, :, 0]  # (E', K, 2)
     s0 = (rel * u).sum(-1)
     c0, c1 = (rel * n).sum(-1), (seg * n).sum(-1)
     ts = _interval(s0, s1, np.zeros_like(s0), np.broadcast_to(length, s0.shape))
     tc = _interval(c0, c1, -half_width_m, half_width_m)
     t = np.clip(np.minimum(ts[..., 1], tc[..., 1]) - np.maximum(ts[..., 0], tc[..., 0]), 0, None)
-    out[along] = (t * np.abs(s1))[along]
+    out[rows] = np.where(along, t * np.abs(s1), 0.0)
     return out
 
 

@@ -94,10 +94,10 @@ class Transits:
             # run along lines can go round the field instead
             hull = shapely.MultiPoint(lines.xy_m.reshape(-1, 2)).convex_hull
             field = hull.buffer(0.5 * lines.spacing_m + 2.0, join_style="mitre")
-            corners = np.asarray(field.exterior.coords)[:-1] if field.geom_type == "Polygon" else []
-            keep = [c for c in corners if inner.covers(shapely.Point(c))]
-            if keep:
-                nodes = np.vstack([nodes, keep])
+            if field.geom_type == "Polygon":
+                corners = np.asarray(field.exterior.coords)[:-1]
+                keep = shapely.covers(inner, shapely.points(corners))
+                nodes = np.vstack([nodes, corners[keep]])
         self.nodes = nodes
         n = len(nodes)
         self._dist = np.zeros((0, 0))

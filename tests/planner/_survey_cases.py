@@ -102,7 +102,7 @@ def random_case(seed: int, small: bool = False) -> Case:
     water = shape if itself else shape.buffer(MARGIN_M + rng.uniform(10.0, 60.0), quad_segs=8)
     area = shape
     islands = 0
-    isles = []
+    isles: list[Polygon] = []
     minx, miny, maxx, maxy = shape.bounds
     for _ in range(int(rng.integers(0, 4))):
         for _try in range(20):
@@ -142,13 +142,13 @@ class Outcome:
     area_coverage: float  # of the whole area
 
 
-def judge(case: Case, starts: bool = False) -> Outcome:
+def judge(case: Case) -> Outcome:
     """Plan ``case`` (boats at :func:`planner.survey_alloc.water_starts`) and measure it."""
     t0 = time.process_time()
     try:
         lines = plan_lines(case.area, case.swath_m, case.overlap, water=case.water)
-        xy = water_starts(case.area, case.water, lines, case.boats)
-        plan = allocate(lines, [Boat(k + 1, p) for k, p in enumerate(xy)], case.water)
+        starts = water_starts(case.area, case.water, lines, case.boats)
+        plan = allocate(lines, [Boat(k + 1, p) for k, p in enumerate(starts)], case.water)
     except PlannerError as exc:
         return Outcome(case, None, exc, time.process_time() - t0, True, 0.0, 0.0)
     seconds = time.process_time() - t0
@@ -180,8 +180,9 @@ def sweep(seeds: range, small: bool) -> dict[str, object]:
     outcomes = [judge(random_case(s, small)) for s in seeds]
     ok = [o for o in outcomes if o.error is None]
     times = np.array([o.seconds for o in outcomes])
-    lines_m = sum(b.lines_m for o in ok for b in o.plan.boats)  # type: ignore[union-attr]
-    repeat_m = sum(b.repeat_m for o in ok for b in o.plan.boats)  # type: ignore[union-attr]
+    boats = [b for o in ok if o.plan is not None for b in o.plan.boats]
+    lines_m = sum(b.lines_m for b in boats)
+    repeat_m = sum(b.repeat_m for b in boats)
     return {
         "cases": len(outcomes),
         "errors": [
@@ -198,10 +199,13 @@ def sweep(seeds: range, small: bool) -> dict[str, object]:
     }
 
 
-if __name__ == "__main__":  # the big sweep: python -m tests.planner._survey_cases [N] [--small]
+if (
+    __name__ == "__main__"
+):  # the big sweep: python -m tests.planner._survey_cases [FIRST] END [--small]
     import sys
 
-    n = int(next((a for a in sys.argv[1:] if a.isdigit()), "500"))
-    fig = sweep(range(n), "--small" in sys.argv)
+    nums = [int(a) for a in sys.argv[1:] if a.isdigit()] or [500]
+    seeds = range(nums[0]) if len(nums) == 1 else range(nums[0], nums[1])  # [FIRST] END
+    fig = sweep(seeds, "--small" in sys.argv)
     for key, value in fig.items():
         print(f"{key}: {value}")

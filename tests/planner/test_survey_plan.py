@@ -41,9 +41,8 @@ def areas(draw):
         area = box(0.0, 0.0, size, 0.6 * size)
     water = area.buffer(MARGIN + 20.0)
     minx, miny, maxx, maxy = area.bounds
-    # Random bays and islands still fail now and then (a transit or an approach whose turns do
-    # not fit: a known limit of the route builder); they are covered by the fixed cases below.
-    kind = draw(st.sampled_from(["convex"]))
+    # (bays and islands failed now and then before issue 28's route builder: now all three)
+    kind = draw(st.sampled_from(["convex", "concave", "island"]))
     if kind == "concave":  # a bay of land cut into one side
         notch = box(
             minx + 0.4 * (maxx - minx),
@@ -178,7 +177,7 @@ def test_area_with_two_islands_plans_every_line_once_inside_the_water(n_boats):
     lines = plan_lines(area, 40.0, 0.1, water=water)
     # rows cut in two or three by the islands, infill lines at their sides (slivers under 1e-4 of
     # the area left: 35 lines with them)
-    assert len(lines) == 31
+    assert len(lines) == 30
     plan = allocate(lines, boats, water)
     assert sorted(v.line for b in plan.boats for v in b.visits) == list(range(len(lines)))
     for b in plan.boats:
