@@ -142,13 +142,16 @@ class Outcome:
     area_coverage: float  # of the whole area
 
 
-def judge(case: Case) -> Outcome:
-    """Plan ``case`` (boats at :func:`planner.survey_alloc.water_starts`) and measure it."""
+def judge(case: Case, equal_split: bool = True) -> Outcome:
+    """Plan ``case`` (boats at :func:`planner.survey_alloc.water_starts`) and measure it;
+    ``equal_split`` False: the balanced plan only (the equal split's routes come from the same
+    route builder: the suite's cheap cases skip them, the big sweep plans both)."""
     t0 = time.process_time()
     try:
         lines = plan_lines(case.area, case.swath_m, case.overlap, water=case.water)
         starts = water_starts(case.area, case.water, lines, case.boats)
-        plan = allocate(lines, [Boat(k + 1, p) for k, p in enumerate(starts)], case.water)
+        boats = [Boat(k + 1, p) for k, p in enumerate(starts)]
+        plan = allocate(lines, boats, case.water, compare_equal_split=equal_split)
     except PlannerError as exc:
         return Outcome(case, None, exc, time.process_time() - t0, True, 0.0, 0.0)
     seconds = time.process_time() - t0
@@ -177,7 +180,7 @@ def judge(case: Case) -> Outcome:
 
 def sweep(seeds: range, small: bool) -> dict[str, object]:
     """Plan every case of ``seeds`` and gather the figures (the README's, the property test's)."""
-    outcomes = [judge(random_case(s, small)) for s in seeds]
+    outcomes = [judge(random_case(s, small), equal_split=not small) for s in seeds]
     ok = [o for o in outcomes if o.error is None]
     times = np.array([o.seconds for o in outcomes])
     boats = [b for o in ok if o.plan is not None for b in o.plan.boats]
@@ -206,6 +209,6 @@ if (
 
     nums = [int(a) for a in sys.argv[1:] if a.isdigit()] or [500]
     seeds = range(nums[0]) if len(nums) == 1 else range(nums[0], nums[1])  # [FIRST] END
-    fig = sweep(seeds, "--small" in sys.argv)
+    fig = sweep(seeds, "--small" in sys.argv)  # --small: as the suite, the balanced plan only
     for key, value in fig.items():
         print(f"{key}: {value}")

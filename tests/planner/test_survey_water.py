@@ -2,7 +2,8 @@
 islands, necks at least three swaths wide, half of them the water itself — plan for 1-8 boats
 with every route (lines, turns, transits) inside the water and >= 99.9 % of what the lines can
 map covered (:func:`planner.survey_area.mappable_area`: the area less a run-out and the
-clearance from the shore). The suite runs 500 cases of 30-60 m swaths (about 50 s of one core);
+clearance from the shore). The suite runs 500 cases of 30-60 m swaths, the balanced plan only
+(46.6 s of CPU for the whole file, measured);
 ``python -m tests.planner._survey_cases 1000`` is the big sweep (15-60 m swaths) behind
 ``benchmarks/README.md``'s figure."""
 
@@ -26,7 +27,7 @@ CHUNK = 50
 @pytest.mark.parametrize("first", range(0, 500, CHUNK))
 def test_random_areas_plan_inside_the_water_and_cover_what_lines_can_map(first):
     for seed in range(first, first + CHUNK):
-        o = judge(random_case(seed, small=True))
+        o = judge(random_case(seed, small=True), equal_split=False)
         c = o.case
         where = (seed, c.kind, "water itself" if c.itself else "inside water", c.islands, c.boats)
         if o.error is not None:
