@@ -12,6 +12,7 @@ from planner.errors import (
     PlannerGeometryError,
     PlannerInputError,
     PlannerLegTooShortError,
+    SurveyRouteError,
 )
 from planner.geodesy import GeoOrigin, to_geodetic, to_local
 from planner.geofence import check_geofence, load_geofence
@@ -33,6 +34,7 @@ __all__ = [
     "PlannerGeometryError",
     "PlannerInputError",
     "PlannerLegTooShortError",
+    "SurveyRouteError",
     "TurnRecord",
     "VehicleLimits",
     "bundled_mission_path",

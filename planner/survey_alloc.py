@@ -15,6 +15,14 @@ the same order) is planned alongside as the reference; both are planned for real
 (:func:`planner.plan_path`: Euler-spiral turns, lowered speeds where a join is tight) and the
 one with the smaller planned makespan is returned, so the result is never worse than the
 equal split. :func:`lower_bound_s` is ``max(total work / N, the longest single line's share)``.
+
+Boats with no known position wait where :func:`water_starts` puts them (around the area on the
+water, or on the first line of their share when the area is the water itself); a boat placed
+off the water is refused with a :class:`~planner.errors.SurveyRouteError` naming ``--start``.
+When a route cannot be sailed with the first transit graph, the graphs of
+:data:`TRANSIT_TRIES` are tried in turn. Each :class:`BoatPlan` carries its lines' length, its
+transits' and the metres its transits run along lines (what the route builder promises:
+:attr:`BoatPlan.sailed_bound_m`).
 """
 
 from __future__ import annotations

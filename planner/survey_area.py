@@ -11,8 +11,12 @@ Each strip ``[y_k - spacing/2, y_k + spacing/2]`` (in the frame where lines run 
 cut from the area; every connected piece of it gets one line at the strip's centre spanning
 the piece's whole x-extent, so the swaths of the lines cover the area exactly. Lines are then
 clipped to the *sailable* water: the water shrunk by the run-out the boat needs to turn onto a
-line plus a clearance, so every run-in and turn stays inside the water; where the area reaches
-the shore, a band of that width along it stays unmapped (the coverage figures say how much).
+line plus a clearance (and :data:`END_SLACK_M`), so every run-in and turn stays inside the water;
+where the area reaches the shore (the area is the water itself), the rows are laid over what
+lines can map (:func:`mappable_area`) and a band of that width along the shore stays unmapped.
+What the rows leave (corners at a slanted shore, slivers along an arm of an L) gets infill lines
+in passes until a pass adds none; pieces under :data:`INFILL_MIN_FRACTION` of the area are left
+(a line's two turns for less than the coverage tolerance).
 """
 
 from __future__ import annotations

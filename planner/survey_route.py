@@ -8,6 +8,15 @@ shortest path through a visibility graph whose nodes are the vertices of the wat
 the run-out (so the turns at them stay in the water). Two pieces of one row whose run-outs
 overlap (a gap shorter than two run-outs) are joined straight through the gap.
 
+Transits are priced: each metre that runs along a survey line (within half a spacing of it,
+within 25° of its direction: re-sailing a covered cell, :func:`planner.survey_cover.along_lines_m`)
+counts ``1 + REPEAT_PENALTY`` times, and the graph has nodes at the corners of the lines' field
+too, so a transit goes round or across the lines where the water allows. Two antiparallel lines
+closer than their turns allow (an infill line a few metres off its row) are joined by a bulb
+over the field (:func:`_bulb`), never past the shore. A route that cannot be sailed (no transit,
+a turn that does not fit its legs, a path that would leave the water) raises
+:class:`~planner.errors.SurveyRouteError` naming the place and the reason.
+
 :class:`Transits` answers distances between many points at once (what the allocator needs);
 :func:`route_waypoints` and :func:`plan_route` turn an ordered list of lines into waypoints and a
 :class:`~planner.path.PlannedPath` with the time at which each line starts and ends.
