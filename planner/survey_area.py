@@ -21,6 +21,7 @@ in passes until a pass adds none; pieces under :data:`INFILL_MIN_FRACTION` of th
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import TypeAlias
@@ -251,6 +252,16 @@ def plan_lines(
     least_m2 = max(INFILL_MIN_M2, INFILL_MIN_FRACTION * rot.area)
     for npass in range(INFILL_PASSES):
         bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
+        # two pieces of a row with sailable water between them are sailed one after the other
+        # straight through the gap (merged, or a straight transit on the row): it is mapped too
+        ordered = sorted(segs, key=lambda q: (q[2], q[0]))
+        bands += [
+            box(p[1], p[2] - 0.5 * swath_m, q[0], p[2] + 0.5 * swath_m)
+            for p, q in itertools.pairwise(ordered)
+            if p[2] == q[2]
+            and q[0] > p[1]
+            and rot_sail.covers(LineString([(p[1], p[2]), (q[0], p[2])]))
+        ]
         residue = rot.difference(shapely.union_all(bands)) if bands else rot
         added: list[tuple[float, float, float, float]] = []
         for g in getattr(residue, "geoms", [residue]):
