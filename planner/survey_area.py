@@ -21,7 +21,6 @@ in passes until a pass adds none; pieces under :data:`INFILL_MIN_FRACTION` of th
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import TypeAlias
@@ -243,7 +242,17 @@ def plan_lines(
     count = max(1, math.ceil((ymax - ymin) / spacing - 1e-9))
     mid = 0.5 * (ymin + ymax)
     offsets = mid + (np.arange(count) - 0.5 * (count - 1)) * spacing
-    segs = _strip_lines(rot, rot_sail, offsets, spacing, np.arange(count, dtype=float))
+    # (the transits keep the clearance only: survey_alloc's Transits)
+    rot_transit = affinity.rotate(
+        sea.buffer(-clearance_m) if clearance_m > 0 else sea,
+        -theta,
+        origin=(0.0, 0.0),
+        use_radians=True,
+    )
+    shapely.prepare(rot_transit)
+    segs = _merge_pieces(
+        _strip_lines(rot, rot_sail, offsets, spacing, np.arange(count, dtype=float)), rot_transit
+    )
     # A concave shore leaves corners of a strip that its centre line cannot reach (the line is
     # cut where the strip's middle meets land): infill lines along the same direction map them.
     # A residue shaped like an L (a sliver along one row joined to one along a shore) is missed by
@@ -252,16 +261,6 @@ def plan_lines(
     least_m2 = max(INFILL_MIN_M2, INFILL_MIN_FRACTION * rot.area)
     for npass in range(INFILL_PASSES):
         bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
-        # two pieces of a row with sailable water between them are sailed one after the other
-        # straight through the gap (merged, or a straight transit on the row): it is mapped too
-        ordered = sorted(segs, key=lambda q: (q[2], q[0]))
-        bands += [
-            box(p[1], p[2] - 0.5 * swath_m, q[0], p[2] + 0.5 * swath_m)
-            for p, q in itertools.pairwise(ordered)
-            if p[2] == q[2]
-            and q[0] > p[1]
-            and rot_sail.covers(LineString([(p[1], p[2]), (q[0], p[2])]))
-        ]
         residue = rot.difference(shapely.union_all(bands)) if bands else rot
         added: list[tuple[float, float, float, float]] = []
         for g in getattr(residue, "geoms", [residue]):
@@ -279,6 +278,7 @@ def plan_lines(
                 offs = ys[[int(np.argmax(shapely.length(cuts)))]]
             near = np.clip(np.round((offs - offsets[0]) / spacing), 0, count - 1) + 0.5
             added += [q for q in _strip_lines(g, rot_sail, offs, spacing, near) if q not in segs]
+        added = _merge_pieces(added, rot_transit)
         if not added and npass:
             break
         segs += added
@@ -300,6 +300,28 @@ def plan_lines(
     c, s = math.cos(theta), math.sin(theta)
     xy = np.stack([c * xs - s * ys, s * xs + c * ys], axis=-1)  # back to ENU
     return SurveyLines(tuple(ids), xy, rows, float(swath_m), spacing, theta)
+
+
+def _merge_pieces(
+    segs: list[tuple[float, float, float, float]], rot_transit: Region
+) -> list[tuple[float, float, float, float]]:
+    """Pieces of one row with transit water between them as one line (rotated frame): the row
+    runs straight through the gap (no turn there, so no run-out is needed), mapping it, whoever
+    sails it (two boats could each take a piece and leave the gap unmapped)."""
+    out: list[tuple[float, float, float, float]] = []
+    for q in sorted(segs, key=lambda q: (q[3], q[2], q[0])):
+        p = out[-1] if out else None
+        if (
+            p is not None
+            and p[2] == q[2]
+            and p[3] == q[3]
+            and q[0] >= p[1]
+            and rot_transit.covers(LineString([(p[1], p[2]), (q[0], q[2])]))
+        ):
+            out[-1] = (p[0], max(p[1], q[1]), p[2], p[3])
+        else:
+            out.append(q)
+    return out
 
 
 def _strip_lines(

@@ -175,9 +175,9 @@ def test_area_with_two_islands_plans_every_line_once_inside_the_water(n_boats):
         for k in range(n_boats)
     ]
     lines = plan_lines(area, 40.0, 0.1, water=water)
-    # rows cut in two or three by the islands, infill lines at their sides (slivers under 1e-4 of
-    # the area left: 35 lines with them)
-    assert len(lines) == 30
+    # rows cut in two or three by the islands, infill lines at their sides; pieces with transit
+    # water between them are one line (35 lines before issue 28: slivers, pieces)
+    assert len(lines) == 27
     plan = allocate(lines, boats, water)
     assert sorted(v.line for b in plan.boats for v in b.visits) == list(range(len(lines)))
     for b in plan.boats:
