@@ -15,6 +15,14 @@ the same order) is planned alongside as the reference; both are planned for real
 (:func:`planner.plan_path`: Euler-spiral turns, lowered speeds where a join is tight) and the
 one with the smaller planned makespan is returned, so the result is never worse than the
 equal split. :func:`lower_bound_s` is ``max(total work / N, the longest single line's share)``.
+
+Boats with no known position wait where :func:`water_starts` puts them (around the area on the
+water, or on the first line of their share when the area is the water itself); a boat placed
+off the water is refused with a :class:`~planner.errors.SurveyRouteError` naming ``--start``.
+When a route cannot be sailed with the first transit graph, the graphs of
+:data:`TRANSIT_TRIES` are tried in turn. Each :class:`BoatPlan` carries its lines' length, its
+transits' and the metres its transits run along lines (what the route builder promises:
+:attr:`BoatPlan.sailed_bound_m`).
 """
 
 from __future__ import annotations
@@ -23,13 +31,26 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
+import shapely.ops
 
-from planner.errors import PlannerError, PlannerInputError
+from planner.errors import PlannerError, PlannerGeometryError, PlannerInputError, SurveyRouteError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath
 from planner.survey_area import Region, SurveyLines, run_out_m
-from planner.survey_route import Transits, Visit, line_ends, merges_straight, on_line, plan_route
+from planner.survey_cover import along_lines_m
+from planner.survey_route import (
+    REPEAT_PENALTY,
+    Transits,
+    Visit,
+    line_ends,
+    merges_straight,
+    on_line,
+    plan_route,
+)
 
+#: A boat sails its lines at most this much longer than they are (BoatPlan.sailed_bound_m).
+LINE_FACTOR = 1.05
 #: Stand-in length of a transit that does not exist, m (so sums stay finite).
 UNREACHABLE_M = 1e9
 
@@ -60,6 +81,20 @@ class BoatPlan:
     path: PlannedPath | None
     t_start_s: np.ndarray
     t_end_s: np.ndarray
+    #: Length of the boat's lines, m.
+    lines_m: float = 0.0
+    #: Length of everything else on its waypoint polyline (transits, joins, run-ins, run-outs),
+    #: m: the turns cut its corners, so the planned path is no longer than lines + transits.
+    transit_m: float = 0.0
+    #: Metres its transits run along survey lines (any boat's; :func:`along_lines_m`): what it
+    #: re-sails of covered work. The transits go round or across lines where the water allows.
+    repeat_m: float = 0.0
+
+    @property
+    def sailed_bound_m(self) -> float:
+        """What the route builder promises the boat sails, m: ``LINE_FACTOR`` times its lines
+        plus its transits' own length (:attr:`transit_m`)."""
+        return LINE_FACTOR * self.lines_m + self.transit_m
 
     @property
     def duration_s(self) -> float:
@@ -93,6 +128,38 @@ class SurveyPlan:
             for b in self.boats
             for k, v in enumerate(b.visits)
         }
+
+
+def boat_plan(
+    lines: SurveyLines,
+    vessel: int,
+    visits: list[Visit],
+    path: PlannedPath,
+    t_start_s: np.ndarray,
+    t_end_s: np.ndarray,
+) -> BoatPlan:
+    """A :class:`BoatPlan` with its figures: the lines' length, the transits' length and the
+    metres of transit along lines, from the path's waypoint polyline."""
+    wp = path.waypoints_xy_m
+    a, b = wp[:-1], wp[1:]
+    own = lines.xy_m[[v.line for v in visits]]  # (V, 2, 2)
+    ab = np.stack([a, b], axis=1)[:, None]  # (E, 1, 2, 2)
+    same = np.abs(ab - own[None]).max(axis=(2, 3)) < 1e-3
+    flipped = np.abs(ab - own[None, :, ::-1]).max(axis=(2, 3)) < 1e-3
+    on_line = (same | flipped).any(axis=1)
+    leg = np.hypot(*(b - a).T)
+    lines_m = float(lines.length_m[[v.line for v in visits]].sum())
+    repeat = along_lines_m(lines.xy_m, a[~on_line], b[~on_line], 0.5 * lines.spacing_m)
+    return BoatPlan(
+        vessel,
+        tuple(visits),
+        path,
+        t_start_s,
+        t_end_s,
+        lines_m,
+        float(leg[~on_line].sum()),
+        float(repeat.sum()),
+    )
 
 
 def snake(lines: SurveyLines) -> list[Visit]:
@@ -147,7 +214,20 @@ class _Setup:
     d_exit: np.ndarray  # (N, K): ... to its run-out (the block entered from its far end)
 
 
-def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: float) -> _Setup:
+#: Transit graphs tried in turn while a route cannot be sailed: (node margin in run-outs, penalty
+#: on metres along lines). Nodes farther from the shore keep the turns at them off it; a graph
+#: that may run along lines keeps transits through a tight field short enough for their turns.
+TRANSIT_TRIES = ((1.0, 1.0), (1.6, 1.0), (1.0, 0.0), (2.5, 0.0))
+
+
+def _setup(
+    lines: SurveyLines,
+    boats: list[Boat],
+    water: Region,
+    clearance_m: float,
+    node_scale: float = 1.0,
+    penalty: float = REPEAT_PENALTY,
+) -> _Setup:
     if not boats:
         raise PlannerInputError("allocate: needs at least one boat")
     if len({b.vessel for b in boats}) != len(boats):
@@ -156,11 +236,26 @@ def _setup(lines: SurveyLines, boats: list[Boat], water: Region, clearance_m: fl
         )
     if not len(lines):
         raise PlannerInputError("allocate: no lines to allocate")
+    for b in boats:
+        if not water.covers(shapely.Point(b.xy_m)):
+            raise SurveyRouteError(
+                f"boat {b.vessel} starts at ({b.xy_m[0]:.1f}, {b.xy_m[1]:.1f}) m, outside the "
+                "water: give its position on the water (oceano survey --start LAT,LON)",
+                float(b.xy_m[0]),
+                float(b.xy_m[1]),
+                vessel=b.vessel,
+            )
     run_out = max(run_out_m(b.limits) for b in boats)
-    transits = Transits(water.buffer(-clearance_m) if clearance_m > 0 else water, run_out)
+    transits = Transits(
+        water.buffer(-clearance_m) if clearance_m > 0 else water,
+        run_out,
+        node_scale * run_out,
+        lines=lines,
+        repeat_penalty=penalty,
+    )
     c = _costs(lines, snake(lines), run_out, transits)
     k, n = len(c.seq), len(boats)
-    starts = np.repeat(np.array([b.xy_m for b in boats], dtype=float), k, 0)
+    starts = np.repeat(np.array([transits.inside(b.xy_m) for b in boats], dtype=float), k, 0)
     d_entry = np.minimum(
         transits.distance_m(starts, np.tile(c.entry, (n, 1))), UNREACHABLE_M
     ).reshape(n, k)
@@ -270,7 +365,7 @@ def _plan_blocks(
             # the approach to this end does not fit the boat's turns from where it is: the other end
             visits = [Visit(v.line, not v.forward) for v in reversed(visits)]
             path, ts, te = plan_route(lines, visits, *boat_args, heading_rad=boat.heading_rad)
-        out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
+        out.append(boat_plan(lines, boat.vessel, visits, path, ts, te))
         lo = hi
     return sorted(out, key=lambda p: p.vessel)
 
@@ -365,7 +460,7 @@ def _allocate_pinned(
             st.transits,
             heading_rad=boat.heading_rad,
         )
-        out.append(BoatPlan(boat.vessel, tuple(visits), path, ts, te))
+        out.append(boat_plan(lines, boat.vessel, visits, path, ts, te))
     bound = lower_bound_s(lines, boats, st)
     span = max(p.duration_s for p in out)
     return SurveyPlan(
@@ -392,7 +487,28 @@ def allocate(
     compare_equal_split : bool
         Also plan the equal split and return it if it planned faster.
     """
-    st = _setup(lines, boats, water, clearance_m)
+    last: SurveyRouteError | None = None
+    for scale, penalty in TRANSIT_TRIES:
+        try:
+            return _allocate(lines, boats, water, clearance_m, compare_equal_split, scale, penalty)
+        except SurveyRouteError as exc:
+            if exc.vessel is not None:  # a boat on land: no other graph helps
+                raise
+            last = exc
+    assert last is not None
+    raise last
+
+
+def _allocate(
+    lines: SurveyLines,
+    boats: list[Boat],
+    water: Region,
+    clearance_m: float,
+    compare_equal_split: bool,
+    node_scale: float,
+    penalty: float,
+) -> SurveyPlan:
+    st = _setup(lines, boats, water, clearance_m, node_scale, penalty)
     pins = _pins(lines, boats, run_out_m_of(boats))
     if pins:
         return _allocate_pinned(lines, boats, water, clearance_m, compare_equal_split, pins)
@@ -455,13 +571,79 @@ def start_positions(
     ]
 
 
+def water_starts(
+    area: Region,
+    water: Region,
+    lines: SurveyLines,
+    n: int,
+    offset_m: float = 30.0,
+    limits: VehicleLimits | None = None,
+    clearance_m: float = 2.0,
+) -> list[tuple[float, float]]:
+    """``n`` start points on the water for boats whose positions are not known (local ENU, m).
+
+    The documented choice, in order:
+
+    1. spread along the ring ``offset_m`` outside the area, where that ring lies in the water
+       the transits use (the water shrunk by the clearance and the run-out): boats waiting
+       around the area, as :func:`start_positions`;
+    2. else (the area is the water itself, or fills it): boat ``k`` waits on the line of the
+       first visit of the ``k``-th equal share of the boustrophedon order, ``2 · run-out``
+       before its run-in (heading straight onto it), or where that is land, at the nearest
+       point of the transit water to its run-in.
+
+    Raises
+    ------
+    PlannerGeometryError
+        When the transit water is empty (the water is narrower than twice the run-out plus the
+        clearance): no boat can wait anywhere; give the boats' positions (``--start``).
+    """
+    if n < 1:
+        raise PlannerInputError(f"water_starts: n = {n} must be >= 1")
+    lim = limits or VehicleLimits()
+    run_out = run_out_m(lim)
+    inner = water.buffer(-(clearance_m + run_out))
+    if inner.is_empty:
+        raise PlannerGeometryError(
+            f"no start point on the water: it is nowhere {2 * (clearance_m + run_out):.1f} m "
+            "wide (twice the run-out and the clearance); give the boats' positions (--start)"
+        )
+    ring = area.buffer(offset_m).exterior.intersection(inner)
+    parts = [g for g in getattr(ring, "geoms", [ring]) if g.length > 0]
+    if parts and max(g.length for g in parts) >= min(n, 4) * offset_m:
+        best = max(parts, key=lambda g: g.length)
+        return [
+            tuple(best.interpolate(0.05 + 0.9 * k / max(n - 1, 1), normalized=True).coords[0])
+            for k in range(n)
+        ]
+    seq = snake(lines)
+    shapely.prepare(inner)
+    out = []
+    for k in range(n):
+        v = seq[min(len(seq) - 1, (k * len(seq)) // n)]
+        entry, _ = line_ends(lines, v.forward, run_out, np.array([v.line]))
+        a, b = lines.xy_m[v.line] if v.forward else lines.xy_m[v.line][::-1]
+        u = (b - a) / max(float(np.hypot(*(b - a))), 1e-12)
+        back = entry[0] - 2.0 * run_out * u
+        if inner.covers(shapely.LineString([back, entry[0]])):
+            p = back
+        else:
+            near = shapely.ops.nearest_points(inner, shapely.Point(entry[0]))[0]
+            p = np.array([near.x, near.y])
+        out.append((float(p[0]), float(p[1])))
+    return out
+
+
 __all__ = [
+    "LINE_FACTOR",
     "Boat",
     "BoatPlan",
     "SurveyPlan",
     "allocate",
+    "boat_plan",
     "equal_split",
     "lower_bound_s",
     "snake",
     "start_positions",
+    "water_starts",
 ]

@@ -11,8 +11,12 @@ Each strip ``[y_k - spacing/2, y_k + spacing/2]`` (in the frame where lines run 
 cut from the area; every connected piece of it gets one line at the strip's centre spanning
 the piece's whole x-extent, so the swaths of the lines cover the area exactly. Lines are then
 clipped to the *sailable* water: the water shrunk by the run-out the boat needs to turn onto a
-line plus a clearance, so every run-in and turn stays inside the water; where the area reaches
-the shore, a band of that width along it stays unmapped (the coverage figures say how much).
+line plus a clearance (and :data:`END_SLACK_M`), so every run-in and turn stays inside the water;
+where the area reaches the shore (the area is the water itself), the rows are laid over what
+lines can map (:func:`mappable_area`) and a band of that width along the shore stays unmapped.
+What the rows leave (corners at a slanted shore, slivers along an arm of an L) gets infill lines
+in passes until a pass adds none; pieces under :data:`INFILL_MIN_FRACTION` of the area are left
+(a line's two turns for less than the coverage tolerance).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ import shapely
 from shapely import affinity
 from shapely.geometry import LineString, MultiPolygon, Polygon, box
 
-from planner.errors import PlannerInputError
+from planner.errors import PlannerGeometryError, PlannerInputError
 from planner.limits import VehicleLimits
 from planner.turns import turn_shape
 
@@ -34,6 +38,15 @@ from planner.turns import turn_shape
 Region: TypeAlias = Polygon | MultiPolygon
 #: Shortest survey line kept, m: a shorter piece costs two turns for nothing measurable.
 MIN_LINE_M = 0.5
+#: Slack between a line's run-out point and the transit water's edge, m: the run-out then lies
+#: strictly inside the water the transits use, whatever the rounding of the buffers.
+END_SLACK_M = 0.5
+#: Smallest uncovered piece that gets an infill line, as a fraction of what the lines can map:
+#: 1/10 of the 99.9 % coverage the lines are held to (slivers along a round island add up to
+#: less than that; each would cost a line's two turns).
+INFILL_MIN_FRACTION = 1e-4
+#: Passes of infill lines over what the rows leave uncovered.
+INFILL_PASSES = 3
 #: Smallest corner of a strip left uncovered by the lines that gets an infill line, m².
 INFILL_MIN_M2 = 1.0
 
@@ -66,6 +79,26 @@ def run_out_m(limits: VehicleLimits) -> float:
         limits.yaw_accel_radps2,
     )
     return float(shape.tangent_m[0]) + 1.0
+
+
+def mappable_area(
+    area: Region,
+    water: Region | None = None,
+    limits: VehicleLimits | None = None,
+    clearance_m: float = 2.0,
+) -> Region | Polygon:
+    """The part of ``area`` survey lines can map: what lies farther than the run-out plus the
+    clearance from the shore of ``water`` (default the area), local frame, m.
+
+    A line ends a run-out short of the sailable water's edge so that the turn off it stays
+    inside; the band of that width along a shore the lines run into stays unmapped (it needs a
+    line along the shore, which this planner does not draw). Where the water reaches the run-out
+    beyond the area, this is the whole area. Coverage figures are judged against it.
+    """
+    sea = area if water is None else water
+    margin = run_out_m(limits or VehicleLimits()) + clearance_m + END_SLACK_M
+    out: Region | Polygon = area.intersection(sea.buffer(-margin))
+    return out
 
 
 def _check_region(region: object, what: str) -> Region:
@@ -192,27 +225,63 @@ def plan_lines(
     theta = min_width_heading_rad(region) if heading_rad is None else float(heading_rad)
     if not math.isfinite(theta):
         raise PlannerInputError(f"heading_rad = {heading_rad!r} must be finite")
-    margin = run_out_m(limits or VehicleLimits()) + clearance_m
+    margin = run_out_m(limits or VehicleLimits()) + clearance_m + END_SLACK_M
     sailable = sea.buffer(-margin)
-    rot = affinity.rotate(region, -theta, origin=(0.0, 0.0), use_radians=True)
     rot_sail = affinity.rotate(sailable, -theta, origin=(0.0, 0.0), use_radians=True)
+    # What the lines can map (mappable_area): where the area reaches the shore, the rows are laid
+    # over the part a run-out and the clearance off it, so no row is lost to the shore band.
+    rot = affinity.rotate(region, -theta, origin=(0.0, 0.0), use_radians=True).intersection(
+        rot_sail
+    )
+    if rot.is_empty or rot.area <= 0:
+        raise PlannerGeometryError(
+            f"the area cannot be sailed: no part of it is {margin:.1f} m from the shore (the "
+            "run-out a turn needs and the clearance), so no line can be laid in it"
+        )
     _, ymin, _, ymax = rot.bounds
     count = max(1, math.ceil((ymax - ymin) / spacing - 1e-9))
     mid = 0.5 * (ymin + ymax)
     offsets = mid + (np.arange(count) - 0.5 * (count - 1)) * spacing
-    segs = _strip_lines(rot, rot_sail, offsets, spacing, np.arange(count, dtype=float))
+    # (the transits keep the clearance only: survey_alloc's Transits)
+    rot_transit = affinity.rotate(
+        sea.buffer(-clearance_m) if clearance_m > 0 else sea,
+        -theta,
+        origin=(0.0, 0.0),
+        use_radians=True,
+    )
+    shapely.prepare(rot_transit)
+    segs = _merge_pieces(
+        _strip_lines(rot, rot_sail, offsets, spacing, np.arange(count, dtype=float)), rot_transit
+    )
     # A concave shore leaves corners of a strip that its centre line cannot reach (the line is
     # cut where the strip's middle meets land): infill lines along the same direction map them.
-    bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
-    residue = rot.difference(shapely.union_all(bands)) if bands else rot
-    for g in getattr(residue, "geoms", [residue]):
-        if not isinstance(g, Polygon) or g.area <= INFILL_MIN_M2:
-            continue
-        gy0, gy1 = g.bounds[1], g.bounds[3]
-        n = max(1, math.ceil((gy1 - gy0) / spacing - 1e-9))
-        offs = 0.5 * (gy0 + gy1) + (np.arange(n) - 0.5 * (n - 1)) * spacing
-        near = np.clip(np.round((offs - offsets[0]) / spacing), 0, count - 1) + 0.5
-        segs += _strip_lines(g, rot_sail, offs, spacing, near)
+    # A residue shaped like an L (a sliver along one row joined to one along a shore) is missed by
+    # lines centred on its extent: what is left after one pass gets another (at most three).
+    # a sliver along a curved shore is not worth the two turns of a line over it
+    least_m2 = max(INFILL_MIN_M2, INFILL_MIN_FRACTION * rot.area)
+    for npass in range(INFILL_PASSES):
+        bands = [box(x0, y - 0.5 * swath_m, x1, y + 0.5 * swath_m) for x0, x1, y, _ in segs]
+        residue = rot.difference(shapely.union_all(bands)) if bands else rot
+        added: list[tuple[float, float, float, float]] = []
+        for g in getattr(residue, "geoms", [residue]):
+            if not isinstance(g, Polygon) or g.area <= least_m2:
+                continue
+            gy0, gy1 = g.bounds[1], g.bounds[3]
+            n = max(1, math.ceil((gy1 - gy0) / spacing - 1e-9))
+            offs = 0.5 * (gy0 + gy1) + (np.arange(n) - 0.5 * (n - 1)) * spacing
+            if npass:  # what the first pass missed: one line where it is longest across
+                ys = gy0 + (np.arange(8) + 0.5) / 8.0 * (gy1 - gy0)
+                gx0, _, gx1, _ = g.bounds
+                cuts = shapely.intersection(
+                    g, shapely.linestrings([[(gx0 - 1.0, y), (gx1 + 1.0, y)] for y in ys])
+                )
+                offs = ys[[int(np.argmax(shapely.length(cuts)))]]
+            near = np.clip(np.round((offs - offsets[0]) / spacing), 0, count - 1) + 0.5
+            added += [q for q in _strip_lines(g, rot_sail, offs, spacing, near) if q not in segs]
+        added = _merge_pieces(added, rot_transit)
+        if not added and npass:
+            break
+        segs += added
     segs.sort(key=lambda q: (q[3], q[0]))
     ids: list[str] = []
     piece = 0
@@ -231,6 +300,28 @@ def plan_lines(
     c, s = math.cos(theta), math.sin(theta)
     xy = np.stack([c * xs - s * ys, s * xs + c * ys], axis=-1)  # back to ENU
     return SurveyLines(tuple(ids), xy, rows, float(swath_m), spacing, theta)
+
+
+def _merge_pieces(
+    segs: list[tuple[float, float, float, float]], rot_transit: Region
+) -> list[tuple[float, float, float, float]]:
+    """Pieces of one row with transit water between them as one line (rotated frame): the row
+    runs straight through the gap (no turn there, so no run-out is needed), mapping it, whoever
+    sails it (two boats could each take a piece and leave the gap unmapped)."""
+    out: list[tuple[float, float, float, float]] = []
+    for q in sorted(segs, key=lambda q: (q[3], q[2], q[0])):
+        p = out[-1] if out else None
+        if (
+            p is not None
+            and p[2] == q[2]
+            and p[3] == q[3]
+            and q[0] >= p[1]
+            and rot_transit.covers(LineString([(p[1], p[2]), (q[0], q[2])]))
+        ):
+            out[-1] = (p[0], max(p[1], q[1]), p[2], p[3])
+        else:
+            out.append(q)
+    return out
 
 
 def _strip_lines(
@@ -309,11 +400,13 @@ def holiday_lines(
 
 
 __all__ = [
+    "END_SLACK_M",
     "MIN_LINE_M",
     "Region",
     "SurveyLines",
     "holiday_lines",
     "line_spacing_m",
+    "mappable_area",
     "min_width_heading_rad",
     "plan_lines",
     "run_out_m",

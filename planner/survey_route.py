@@ -8,6 +8,15 @@ shortest path through a visibility graph whose nodes are the vertices of the wat
 the run-out (so the turns at them stay in the water). Two pieces of one row whose run-outs
 overlap (a gap shorter than two run-outs) are joined straight through the gap.
 
+Transits are priced: each metre that runs along a survey line (within half a spacing of it,
+within 25° of its direction: re-sailing a covered cell, :func:`planner.survey_cover.along_lines_m`)
+counts ``1 + REPEAT_PENALTY`` times, and the graph has nodes at the corners of the lines' field
+too, so a transit goes round or across the lines where the water allows. Two antiparallel lines
+closer than their turns allow (an infill line a few metres off its row) are joined by a bulb
+over the field (:func:`_bulb`), never past the shore. A route that cannot be sailed (no transit,
+a turn that does not fit its legs, a path that would leave the water) raises
+:class:`~planner.errors.SurveyRouteError` naming the place and the reason.
+
 :class:`Transits` answers distances between many points at once (what the allocator needs);
 :func:`route_waypoints` and :func:`plan_route` turn an ordered list of lines into waypoints and a
 :class:`~planner.path.PlannedPath` with the time at which each line starts and ends.
@@ -17,18 +26,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 import shapely
+import shapely.ops
 from scipy.sparse.csgraph import shortest_path
 from shapely.geometry import MultiPolygon, Polygon
 
-from planner.errors import PlannerGeometryError
+from planner.errors import PlannerGeometryError, PlannerLegTooShortError, SurveyRouteError
 from planner.limits import VehicleLimits
 from planner.path import PlannedPath, plan_path
 from planner.survey_area import SurveyLines
+from planner.survey_cover import along_lines_m
 from planner.turns import turn_shape
 
+#: How far a planned route may reach past the water the transits keep to (the shore less the
+#: clearance), m: rounding, never a turn past the shore.
+FENCE_SLACK_M = 0.05
+#: Each metre a transit runs along a line counts this much more than a metre off the lines.
+REPEAT_PENALTY = 1.0
+#: Metres along lines a straight transit may run before a way round is looked for, m.
+MAX_REPEAT_M = 1.0
 #: Largest number of visibility-graph nodes (vertices of the simplified water), for bounded time.
 MAX_NODES = 400
 
@@ -51,12 +70,25 @@ class Transits:
     margin_m : float
         Nodes of the visibility graph lie on the water shrunk by this much (the turns at them
         cut the corner towards the shore by less than this).
+    node_margin_m : float, optional
+        Shrink the water by this much instead for the nodes (a retry when a turn at a node of a
+        tight corner cut past the shore).
     """
 
-    def __init__(self, water: Polygon | MultiPolygon, margin_m: float) -> None:
+    def __init__(
+        self,
+        water: Polygon | MultiPolygon,
+        margin_m: float,
+        node_margin_m: float | None = None,
+        lines: SurveyLines | None = None,
+        repeat_penalty: float = REPEAT_PENALTY,
+    ) -> None:
         self.water = water
+        self.lines = lines
+        self.repeat_penalty = repeat_penalty
+        self._memo: dict[tuple[bytes, bytes], tuple[float, list[int]]] = {}
         shapely.prepare(water)
-        inner = water.buffer(-margin_m)
+        inner = water.buffer(-(margin_m if node_margin_m is None else node_margin_m))
         # Coarse: the nodes may move inwards by up to half the margin, and legs between them stay
         # long enough for the turns at both ends.
         tol = max(1.0, 0.5 * margin_m)
@@ -66,6 +98,15 @@ class Transits:
         while len(nodes) > MAX_NODES:
             tol *= 2.0
             nodes = np.concatenate(_rings(inner.simplify(tol)))
+        if lines is not None and len(lines) and repeat_penalty > 0 and not inner.is_empty:
+            # the corners of the lines' field, just outside their cells: a transit that would
+            # run along lines can go round the field instead
+            hull = shapely.MultiPoint(lines.xy_m.reshape(-1, 2)).convex_hull
+            field = hull.buffer(0.5 * lines.spacing_m + 2.0, join_style="mitre")
+            if field.geom_type == "Polygon":
+                corners = np.asarray(field.exterior.coords)[:-1]
+                keep = shapely.covers(inner, shapely.points(corners))
+                nodes = np.vstack([nodes, corners[keep]])
         self.nodes = nodes
         n = len(nodes)
         self._dist = np.zeros((0, 0))
@@ -74,13 +115,24 @@ class Transits:
             i, j = np.triu_indices(n, 1)
             vis = self.visible(nodes[i], nodes[j])
             w = np.full((n, n), np.inf)
-            d = np.hypot(*(nodes[i] - nodes[j]).T)
+            d = self._cost(nodes[i], nodes[j])
             w[i[vis], j[vis]] = d[vis]
             w[j[vis], i[vis]] = d[vis]
             np.fill_diagonal(w, 0.0)
             self._dist, self._pred = shortest_path(
                 w, method="D", directed=False, return_predecessors=True
             )
+
+    def inside(self, p: np.ndarray | tuple[float, float]) -> np.ndarray:
+        """``p`` if it lies in the transit water, else the nearest point half a metre inside it
+        (a boat waiting nearer the shore than the clearance first heads out there), shape (2,)."""
+        q = np.asarray(p, float)
+        point = shapely.Point(q)
+        if shapely.covers(self.water, point):
+            return q
+        core = self.water.buffer(-0.5)
+        near = shapely.ops.nearest_points(core if not core.is_empty else self.water, point)[0]
+        return np.array([near.x, near.y])
 
     def visible(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Whether each straight segment ``a[k] → b[k]`` stays inside the water, shape (K,)."""
@@ -90,17 +142,48 @@ class Transits:
         inside: np.ndarray = same | shapely.covers(self.water, segs)
         return inside
 
+    def repeat_m(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Metres each segment ``a[k] → b[k]`` runs along the lines (:func:`along_lines_m` over
+        half a spacing), shape (K,); zeros without lines."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        if self.lines is None or not len(self.lines):
+            return np.zeros(len(a))
+        out: np.ndarray = along_lines_m(self.lines.xy_m, a, b, 0.5 * self.lines.spacing_m).sum(
+            axis=1
+        )
+        return out
+
+    def _cost(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Length of each segment plus the penalty on the metres it runs along lines, m."""
+        cost: np.ndarray = np.hypot(*(np.atleast_2d(a) - np.atleast_2d(b)).T)
+        if self.lines is not None and self.repeat_penalty > 0:
+            cost = cost + self.repeat_penalty * self.repeat_m(a, b)
+        return cost
+
     def distance_m(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Shortest transit from each ``a[k]`` to ``b[k]``, m (inf: none), shape (K,)."""
+        """Length of the shortest transit from each ``a[k]`` to ``b[k]``, m (inf: none), shape
+        (K,): straight where the water allows (the allocator's estimate; :meth:`polyline` may
+        go a little longer round lines)."""
         a, b = np.atleast_2d(np.asarray(a, float)), np.atleast_2d(np.asarray(b, float))
         out = np.hypot(*(a - b).T)
-        blocked = np.flatnonzero(~self.visible(a, b))
-        for k in blocked.tolist():
-            out[k] = self._via_nodes(a[k], b[k])[0]
+        direct = self.visible(a, b)
+        for k in np.flatnonzero(~direct).tolist():
+            chain = self.polyline(a[k], b[k], strict=False)
+            if chain is None:
+                out[k] = math.inf
+                continue
+            pts = np.vstack([a[k], chain, b[k]])
+            out[k] = float(np.hypot(*np.diff(pts, axis=0).T).sum())
         distance: np.ndarray = out
         return distance
 
     def _via_nodes(self, p: np.ndarray, q: np.ndarray) -> tuple[float, list[int]]:
+        key = (p.tobytes(), q.tobytes())
+        if key not in self._memo:  # the balanced plan and the equal split ask the same ones
+            self._memo[key] = self._via_nodes_uncached(p, q)
+        return self._memo[key]
+
+    def _via_nodes_uncached(self, p: np.ndarray, q: np.ndarray) -> tuple[float, list[int]]:
         n = len(self.nodes)
         if n == 0:
             return math.inf, []
@@ -108,8 +191,8 @@ class Transits:
         vq = np.flatnonzero(self.visible(self.nodes, np.repeat(q[None], n, 0)))
         if not len(vp) or not len(vq):
             return math.inf, []
-        dp = np.hypot(*(self.nodes[vp] - p).T)
-        dq = np.hypot(*(self.nodes[vq] - q).T)
+        dp = self._cost(np.repeat(p[None], len(vp), 0), self.nodes[vp])
+        dq = self._cost(self.nodes[vq], np.repeat(q[None], len(vq), 0))
         total = dp[:, None] + self._dist[np.ix_(vp, vq)] + dq[None, :]
         k = int(np.argmin(total))
         best = float(total.flat[k])
@@ -121,22 +204,49 @@ class Transits:
             chain.append(int(self._pred[a, chain[-1]]))
         return best, chain[::-1]
 
-    def polyline(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Intermediate points of the shortest transit ``p → q`` (none when direct), shape (J, 2).
+    @overload
+    def polyline(self, p: np.ndarray, q: np.ndarray) -> np.ndarray: ...
+    @overload
+    def polyline(self, p: np.ndarray, q: np.ndarray, strict: bool) -> np.ndarray | None: ...
+
+    def polyline(self, p: np.ndarray, q: np.ndarray, strict: bool = True) -> np.ndarray | None:
+        """Intermediate points of the cheapest transit ``p → q`` (none when direct), shape (J, 2):
+        the shortest inside the water, each metre it runs along a line (re-sailing covered
+        work) counted ``1 + repeat_penalty`` times, so it goes round or across the lines where
+        the water allows.
 
         Raises
         ------
-        PlannerGeometryError
-            When no transit inside the water joins them.
+        SurveyRouteError
+            When no transit inside the water joins them (``strict``; else None).
         """
         p, q = np.asarray(p, float), np.asarray(q, float)
         if self.visible(p, q)[0]:
-            return np.empty((0, 2))
+            direct = float(self._cost(p, q)[0])
+            if direct - float(np.hypot(*(q - p))) <= self.repeat_penalty * MAX_REPEAT_M:
+                return np.empty((0, 2))
+            dist, chain = self._via_nodes(p, q)
+            return np.empty((0, 2)) if dist >= direct else self.nodes[chain]
         dist, chain = self._via_nodes(p, q)
+        if not math.isfinite(dist) and not strict:
+            return None
         if not math.isfinite(dist):
-            raise PlannerGeometryError(
+            outside = [
+                f"({r[0]:.1f}, {r[1]:.1f}) m"
+                for r in (p, q)
+                if not shapely.covers(self.water, shapely.Point(r))
+            ]
+            why = (
+                f"{' and '.join(outside)} not in the water the transits keep to (the shore less "
+                "the clearance)"
+                if outside
+                else "the water between them is cut in two, or narrower than the turns need"
+            )
+            raise SurveyRouteError(
                 f"no transit inside the water from ({p[0]:.1f}, {p[1]:.1f}) m "
-                f"to ({q[0]:.1f}, {q[1]:.1f}) m"
+                f"to ({q[0]:.1f}, {q[1]:.1f}) m: {why}",
+                float(q[0]),
+                float(q[1]),
             )
         return self.nodes[chain]
 
@@ -284,6 +394,34 @@ def _square_in(
     return None
 
 
+def _bulb(
+    prev: np.ndarray,
+    exit_: np.ndarray,
+    entry: np.ndarray,
+    start: np.ndarray,
+    transits: Transits,
+    limits: VehicleLimits,
+) -> list[np.ndarray] | None:
+    """Two corners that turn a boat from one line onto an antiparallel one closer than its turns
+    allow (an infill line a few metres off its row): out to the side away from the next line,
+    round, and in from beyond it, a bulb of the lines' field rather than past the shore. The
+    first of a few sizes (``w`` off to each side, ``t`` along, forward of the run-out point or
+    back over the run-out) whose turns fit at the lowest speed and whose legs stay in the water;
+    None if none does."""
+    d = exit_ - prev
+    u = d / max(float(np.hypot(*d)), 1e-12)
+    n = np.array([-u[1], u[0]])
+    side = 1.0 if float(np.dot(entry - exit_, n)) >= 0 else -1.0
+    for w in (3.0, 5.0, 8.0, 12.0):
+        for t in (0.0, -2.0, 2.0, -4.0, 4.0, -8.0):
+            a = exit_ + t * u - side * w * n
+            b = entry + t * u + side * w * n
+            chain = np.stack([prev, exit_, a, b, entry, start])
+            if _fits(chain, limits) and transits.visible(chain[1:-2], chain[2:-1]).all():
+                return [a, b]
+    return None
+
+
 def on_line(
     lines: SurveyLines,
     visit: Visit,
@@ -329,6 +467,9 @@ def route_waypoints(
         run-in and run-out points; a straight merge shares them with its neighbour).
     """
     pts: list[np.ndarray] = [np.asarray(start_xy_m, float)]
+    out_there = transits.inside(pts[0])
+    if np.hypot(*(out_there - pts[0])) > 1e-6:
+        pts.append(out_there)  # nearer the shore than the clearance: head out first
     spans: list[tuple[int, int]] = []
     prev: Visit | None = None
     for v in visits:
@@ -379,6 +520,16 @@ def route_waypoints(
             if arrive is None:  # no room before the run-in: come in square (the transit re-routed)
                 square = _square_in(pts[-1], entry, exit_ - entry, run_out, transits, lim)
                 way, arrive = (np.asarray(square), []) if square else (way, [])
+            start = entry + run_out * (exit_ - entry) / max(
+                float(np.hypot(*(exit_ - entry))), 1e-12
+            )
+            if (
+                prev is not None
+                and not len(way)
+                and not arrive
+                and not _fits(np.stack([pts[-2], pts[-1], entry, start]), lim)
+            ):
+                arrive = _bulb(pts[-2], pts[-1], entry, start, transits, lim) or []
             pts.extend(way)
             pts.extend(arrive)
             if np.hypot(*(pts[-1] - entry)) > 1e-6:
@@ -449,7 +600,30 @@ def plan_route(
         When the waypoints cannot be joined by feasible turns (the planner's own checks).
     """
     wps, spans = route_waypoints(lines, visits, start_xy_m, run_out, transits, limits, heading_rad)
-    path = plan_path(wps, limits, spacing_m=spacing_m)
+    try:
+        path = plan_path(wps, limits, spacing_m=spacing_m)
+    except PlannerLegTooShortError as exc:
+        p = wps[min(exc.leg, len(wps) - 1)]
+        first = next((k for k, (a, b) in enumerate(spans) if b >= exc.leg), len(spans) - 1)
+        lid = lines.ids[visits[first].line] if visits else ""
+        raise SurveyRouteError(
+            f"the route cannot turn at ({p[0]:.1f}, {p[1]:.1f}) m near line {lid}: {exc}",
+            float(p[0]),
+            float(p[1]),
+            line=lid,
+        ) from exc
+    fence = transits.water.buffer(FENCE_SLACK_M)
+    xy = np.column_stack([path.x_m, path.y_m])
+    if not fence.covers(shapely.LineString(xy)):
+        out = ~shapely.covers(fence, shapely.points(xy))
+        k = int(np.argmax(out)) if out.any() else 0
+        raise SurveyRouteError(
+            f"the route leaves the water at ({xy[k, 0]:.1f}, {xy[k, 1]:.1f}) m, "
+            f"{path.pieces.describe_element(float(path.s_m[k]))} (a turn cuts a corner of "
+            "the shore by more than the clearance)",
+            float(xy[k, 0]),
+            float(xy[k, 1]),
+        )
     t = path_times_s(path)
     t_start = np.empty(len(visits))
     t_end = np.empty(len(visits))
