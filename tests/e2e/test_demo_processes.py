@@ -109,7 +109,8 @@ def test_mavlink_out_shows_one_system_per_boat_at_the_fused_position(demo) -> No
 def test_replaying_the_tlog_reproduces_the_fused_states(demo) -> None:
     cfg, _, _ = demo
     live = [json.loads(line) for line in (cfg.out / "states.jsonl").read_text().splitlines()]
-    live = [p for p in live if p["schema"] == "oceano.state/1"]
+    # the oceano boats' (the stock boat's states come from MAVSDK's telemetry, which no tlog holds)
+    live = [p for p in live if p["schema"] == "oceano.state/1" and str(p["sysid"]) in OCEANO]
     replayed = list(replay_states(cfg.out / "gcs.tlog", core_config(GcsConfig(fleet="demo"))))
     assert len(replayed) == len(live)
     # Vessel by vessel: the live GCS interleaves vessels as its tasks ran (on a loaded machine two
