@@ -8,7 +8,8 @@ by the boat that grids its soundings, the GCS that merges them and the exports t
 
 Depth is metres, positive down, below the water surface at the transducer's time (no tide
 reduction). ``sigma_m`` is a cell's standard (1σ) uncertainty of its depth: S-44's 95 % figure
-is 1.96 σ.
+is 1.96 σ. :func:`combine_summaries` is how two summaries of one cell become one (a boat's queue
+combines a cell it closed again before sending it, as the GCS's merge would).
 """
 
 from __future__ import annotations
@@ -73,6 +74,31 @@ class DepthReport:
     cells: tuple[CellSummary, ...]
 
 
+def combine_summaries(a: CellSummary, b: CellSummary) -> CellSummary:
+    """One summary of a cell from two of its summaries over disjoint soundings (the boat came
+    back before the first was sent): what the GCS's merge would make of the two
+    (:mod:`gcs.survey.judge`), inverse-variance weighted, hits added, min and max kept, and two
+    that disagree beyond 3 σ of their difference widened to their own DerSimonian–Laird
+    ``τ²`` (σ = half the difference for equal σ), so one summary on the link says no less."""
+    wa, wb = a.sigma_m**-2, b.sigma_m**-2
+    w = wa + wb
+    depth = (wa * a.depth_m + wb * b.depth_m) / w
+    q = (a.depth_m - b.depth_m) ** 2 / (a.sigma_m**2 + b.sigma_m**2)
+    var = 1.0 / w
+    if q > 9.0:
+        ww = wa * wa + wb * wb
+        var += (q - 1.0) / (w - ww / w) * ww / (w * w)
+    return CellSummary(
+        a.i,
+        a.j,
+        depth,
+        math.sqrt(var),
+        a.hits + b.hits,
+        min(a.min_m, b.min_m),
+        max(a.max_m, b.max_m),
+    )
+
+
 __all__ = [
     "CELL_INDEX_MAX",
     "DEFAULT_CELL_M",
@@ -80,4 +106,5 @@ __all__ = [
     "DepthReport",
     "cell_centre",
     "cell_of",
+    "combine_summaries",
 ]

@@ -23,40 +23,51 @@ and of the across-track slopes its pings measured there (below), the accepted hi
 and max, and per error common to a ping's beams the double sum that states its share of the
 cell's σ (below). These are additions: a ping updates all its cells at once.
 
-*Fliers.* First across the swath: a sounding is rejected if it lies farther than
-``max(k·σᵢ, floor_m + floor_frac·m)`` from the median ``m`` of its ping's five nearest beams (a
-linear trend, a slope, passes; a spike does not; a flier that would land in a cell of its own
-at the swath's edge is caught here). Then in the cell: its first ``seed_hits`` soundings are
-held back; their median ``m`` and MAD-scaled spread ``s = 1.4826·MAD`` seed the cell, and a
-sounding is accepted if ``|z − m| ≤ max(k·max(s, σᵢ), floor_m + floor_frac·m)`` (``k`` = 3,
-floor 0.1 m + 3 % of depth). After the seed, each new sounding is tested the same way against
-the cell's running weighted mean and spread (which carries the cell's real slope). Gross errors
-of 20 % of depth and more fail the floor.
+*Fliers.* First across the swath (:func:`simulator.vehicle.swath.despike`: against the median of the
+ping's five nearest beams, ``max(k·σᵢ, floor_m + floor_frac·m)``). Then in the cell: its first
+``seed_hits`` soundings are held back; their median ``m`` and MAD-scaled spread ``s = 1.4826·MAD``
+seed the cell, and a sounding is accepted if ``|z − m| ≤ max(k·max(s, σᵢ), floor_m + floor_frac·m)``
+(``k`` = 3, floor 0.1 m + 3 % of depth). After the seed, each new sounding is tested the same way
+against the cell's running weighted mean and spread (which carries the cell's real slope). Gross
+errors of 20 % of depth and more fail the floor. A sounding is placed, for the fit, by the depth its
+ping's neighbouring beams give there (:mod:`simulator.vehicle.swath`: its range noise would move it
+along its beam and fake a slope); its depth stays its own.
 
-*Where a sounding sits, for the fit.* A sounding's range noise moves it along its beam: deeper
-and farther out together (by ``cot θ``: 0.58 m of depth per metre at 60°). A plane fitted to
-such points takes that for a slope, and on a cell grazed by the outer beams extrapolates it to
-the centre (0.5 m errors against a 0.03 m σ). So the grid places each sounding by the depth its
-ping's neighbouring beams give there (the median of two beams either side, a line through the
-next two at the swath's ends), which holds no noise of its own; the depth stays its own.
 
 *Closing.* A cell closes when no sounding has touched it for ``idle_s`` (the boat has passed:
 at 2 m/s it is 4 m on), or has been open ``max_open_s`` (a boat holding station still reports),
 or when the cap ``max_open_cells`` forces out the least recently touched one.
 
-*The summary.* The depth at the cell's centre from a weighted least-squares quadratic
-``z = a + gₓx + g_y y + kₓx² + k_y y²``: ``depth_m = a``. A plane gives a cell's mean depth,
-which on a curved bottom differs from its centre's by ``∇²d·c²/24`` (0.03 m on the Limfjord
-channel's walls at 5 m cells, 10 σ of a well-covered plane fit); the curvatures take that out.
-Weak priors hold what the soundings cannot see: slopes 1σ ``slope_prior`` (0.1 m/m),
-curvatures 1σ ``curvature_prior`` (0.02 /m, ``k = ½ ∂²d/∂x²``). *Across-track slopes*: a cell
-the swath's edge grazes holds one or two beams' lines of soundings, which say nothing of the
-slope across them, and a prior held at 0 extrapolates a 0.27 m/m wall 2.5 m to the centre
-wrong by 0.7 m. So each sounding also brings its ping's local slope ``g = Δz/Δacross`` between
-the beams either side (the end beam and its neighbour at a swath's end), as an observation of
-the fit's slope along the starboard direction at where it was measured (rows ``[0, sₑ, sₙ,
-2x·sₑ, 2y·sₙ]``), weight ``1/σ_g²`` with ``σ_g² = 2(σ₋² + σ₊²)/Δacross²`` (neighbouring slopes
-share a sounding: each counts half).
+*The summary.* The depth at the cell's centre from a weighted least-squares quadratic ``z = a + gₓx
++ g_y y + kₓx² + k_y y²``: ``depth_m = a``. A plane gives a cell's mean depth, which on a curved
+bottom differs from its centre's by ``∇²d·c²/24`` (0.03 m on the Limfjord channel's walls at 5 m
+cells, 10 σ of a well-covered plane fit); the curvatures take that out. Priors hold what the
+soundings cannot see (below). *Across-track slopes*: a cell the swath's edge grazes holds one or two
+beams' lines of soundings, which say nothing of the slope across them, and a prior held at 0
+extrapolates a 0.27 m/m wall 2.5 m to the centre wrong by 0.7 m. So each sounding also brings its
+ping's local slope ``g`` between the beams either side (:mod:`simulator.vehicle.swath`), as an
+observation of the fit's slope along the starboard direction at where it was measured (rows ``[0,
+sₑ, sₙ, 2x·sₑ, 2y·sₙ]``), weight ``1/σ_g²``.
+
+
+*Priors, learnt from the boat's own cells* (empirical Bayes). A cell the swath grazes at a line's
+end holds soundings along one edge only, and its centre is extrapolated 2.5 m along track by
+the slope the prior allows (and 6.25 m² by the curvature). A fixed prior wide enough for any
+water states σ ≈ 0.26 m there against errors of 0.03 m, and held the live grid's RMS error/σ to
+0.74. So the prior is what the seabed has shown in the boat's **well-covered** cells so far (the
+data hold their slopes and curvatures to half the floor below, 1σ), once ``prior_min_cells`` of
+them have closed (the caps until then). *Slopes*: their running second moment ``E[g gᵀ]``, a
+2 × 2 tensor in local ENU ((m/m)²: a channel's walls slope across it, hardly along), is the
+prior's covariance, its eigenvalues clipped to ``[floor², cap²]``. *Curvatures* (``k = ½
+∂²d/∂x²``, 1/m): per axis the running **maximum** of ``|k|``, not its RMS. Curvature is
+heavy-tailed, nil on the flats and 0.016 /m on the channel walls' shoulders, and an RMS
+(0.005 /m) states the cells grazed there 3× too tight. The caps are ``slope_prior`` (m/m) and
+``curvature_prior`` (1/m): 0.2 m/m, not 0.1, because a prior of 0.1 shrinks the walls'
+0.27–0.29 m/m to the flat, which the line ends' wide σ had hidden (the boat's RMS error/σ
+1.11 → 1.32 once the line ends are stated tightly). The floors are a tenth of the caps, so a
+flat start does not promise a flat wall. On ``tests/simulator/test_honest_sigma.py``'s run: the
+slopes 0.04 m/m along the channel, 0.12 across (by the RMS), curvatures up to 0.014 / 0.016 /m,
+the live grid's ratio 0.74 → 0.85.
 
 *Its σ* is the fit's and the ping's: ``σ² = [N⁻¹]₀₀ · max(1, χ²/(n − 5)) + Σ_e σ_e² [N⁻¹ M_e
 N⁻¹]₀₀``. The first term is the sounder's own noise, independent per beam and ping (scaled up
@@ -84,7 +95,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from dialect.soundings import CELL_INDEX_MAX, DEFAULT_CELL_M, CellSummary, DepthReport
+from dialect.soundings import (
+    CELL_INDEX_MAX,
+    DEFAULT_CELL_M,
+    CellSummary,
+    DepthReport,
+    combine_summaries,
+)
 from simulator.errors import SimulatorParameterError
 from simulator.sonar import SonarSpec
 
@@ -97,14 +114,13 @@ from .soundlog import (
     ping_records,
     read_sounding_log,
 )
+from .swath import despike
 
 SigmaModel = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 # --- on-board gridding -------------------------------------------------------------------------
 
-#: The swath despike's window: a sounding against the median of this many neighbouring beams.
-_DESPIKE_BEAMS = 5
 # Columns of the per-cell sums (x, y about the cell centre; z about the cell's reference): for
 # the soundings (weight w = 1/σ², basis b = [1, x, y, x², y²]) the distinct entries of Σw·bbᵀ,
 # Σw·dz·b and Σw·dz²; for the across-track slope pseudo-observations g (weight v = 1/σ_g², rows
@@ -165,10 +181,15 @@ class OnboardGrid:
     reject_k, floor_m, floor_frac : float
         The flier test: reject beyond ``max(k·max(spread, σᵢ), floor_m + floor_frac·depth)``.
     slope_prior : float
-        1σ of the fit's slopes before the soundings (m/m).
+        1σ of the fit's slopes before the soundings (m/m): the cap of the learnt prior, and the
+        prior itself until it is learnt or without ``empirical_prior``.
     curvature_prior : float
         1σ of the fit's curvatures ``kₓ``, ``k_y`` (``z = a + gₓx + g_y y + kₓx² + k_y y²``,
-        ``kₓ = ½ ∂²d/∂x²``) before the soundings (1/m).
+        ``kₓ = ½ ∂²d/∂x²``) before the soundings (1/m), as ``slope_prior`` is.
+    empirical_prior : bool
+        Learn the slopes' and curvatures' prior from the well-covered cells (module docstring).
+    prior_min_cells : int
+        The well-covered cells the learnt prior needs before it is used.
     horizontal_sigma_m, horizontal_tau_s : float
         The boat's own 1σ horizontal position error (m) and its correlation time (s): a slope
         turns it into depth error. The owner may update :attr:`horizontal_sigma_m` as its
@@ -188,8 +209,10 @@ class OnboardGrid:
         reject_k: float = 3.0,
         floor_m: float = 0.1,
         floor_frac: float = 0.03,
-        slope_prior: float = 0.1,
+        slope_prior: float = 0.2,
         curvature_prior: float = 0.02,
+        empirical_prior: bool = True,
+        prior_min_cells: int = 10,
         horizontal_sigma_m: float = 0.0,
         horizontal_tau_s: float = 5.0,
     ) -> None:
@@ -207,6 +230,8 @@ class OnboardGrid:
             raise SimulatorParameterError(f"slope_prior = {slope_prior!r}: must be > 0")
         if not curvature_prior > 0:
             raise SimulatorParameterError(f"curvature_prior = {curvature_prior!r}: must be > 0")
+        if prior_min_cells < 1:
+            raise SimulatorParameterError(f"prior_min_cells = {prior_min_cells!r}: must be >= 1")
         if not (horizontal_sigma_m >= 0 and horizontal_tau_s > 0):
             raise SimulatorParameterError(
                 f"horizontal_sigma_m = {horizontal_sigma_m!r}, horizontal_tau_s = "
@@ -225,8 +250,15 @@ class OnboardGrid:
         self.reject_k = reject_k
         self.floor_m = floor_m
         self.floor_frac = floor_frac
-        kp = curvature_prior**-2
-        self._prior = np.array([0.0, slope_prior**-2, slope_prior**-2, kp, kp])
+        self._flier_test = (reject_k, floor_m, floor_frac)
+        # The prior's bounds (1σ: slopes m/m, curvatures 1/m) and its learnt second moments.
+        self._prior_cap = np.array([slope_prior, curvature_prior])
+        self._prior_floor = 0.1 * self._prior_cap
+        self.empirical_prior = bool(empirical_prior)
+        self.prior_min_cells = int(prior_min_cells)
+        self._prior_n = 0  # well-covered cells seen
+        self._prior_gg = np.zeros((2, 2))  # their Σ g gᵀ, (m/m)²
+        self._prior_kmax = np.zeros(2)  # their max |kₓ|, |k_y|, 1/m
         c = max_open_cells
         self._slot_of: dict[tuple[int, int], int] = {}
         self._free = list(range(c - 1, -1, -1))
@@ -277,7 +309,9 @@ class OnboardGrid:
         ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
         self.soundings += int(ok.sum())
         sig = np.asarray(self.sigma_model(z, ang), dtype=float)
-        spike, dz, g, v, du = self._despike(t, records["beam"], z, rng_m * np.sin(ang), sig, ok)
+        spike, dz, g, v, du = despike(
+            t, records["beam"], z, rng_m * np.sin(ang), sig, ok, *self._flier_test
+        )
         self.rejected += int(spike.sum())
         # Place each sounding by its neighbours' depth: its own noise would move it along its beam.
         shift = dz * np.tan(ang)
@@ -329,76 +363,6 @@ class OnboardGrid:
                     take_r.append(kept)
         if take_s:  # one intake for the whole call
             self._accumulate(np.concatenate(take_s), np.concatenate(take_r))
-
-    def _despike(
-        self,
-        t: np.ndarray,
-        beam: np.ndarray,
-        z: np.ndarray,
-        across: np.ndarray,
-        sig: np.ndarray,
-        ok: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Swath despike, each sounding's depth as its ping's neighbouring beams see it, and the
-        across-track slope there.
-
-        Returns ``(spike, dz, g, v, du)``: which soundings lie farther than the flier tolerance from
-        the median of their ping's five nearest beams; ``z_nb − z`` where ``z_nb`` is the depth
-        the neighbours give (the median of the two beams either side; at the swath's ends the
-        line through the next two), 0 where there is none; the slope ``g = Δz/Δacross`` between
-        the beams either side (m/m, + deeper to starboard; at the swath's ends the end beam and
-        the next), its weight ``v = 1/σ_g²`` (0 next to a spike) and where it applies, ``du`` m
-        across from the sounding.
-        """
-        n_all = z.size
-        spike = np.zeros(n_all, dtype=bool)
-        dz = np.zeros(n_all)
-        g = np.zeros(n_all)
-        v = np.zeros(n_all)
-        du = np.zeros(n_all)
-        no_slope = np.ones(n_all, dtype=bool)
-        idx = np.flatnonzero(ok)
-        idx = idx[np.lexsort((beam[idx], t[idx]))]
-        bounds = np.flatnonzero(np.diff(t[idx])) + 1
-        w = _DESPIKE_BEAMS
-        for group in np.split(idx, bounds):
-            n = group.size
-            if n < w:
-                continue
-            zg = z[group]
-            windows = np.lib.stride_tricks.sliding_window_view(zg, w)
-            start = np.clip(np.arange(n) - w // 2, 0, n - w)
-            med = np.median(windows, axis=1)[start]
-            tol = np.maximum(self.reject_k * sig[group], self.floor_m + self.floor_frac * med)
-            bad = np.abs(zg - med) > tol
-            spike[group] = bad
-            nb = np.full(n, np.nan)
-            others = np.concatenate([windows[:, :2], windows[:, 3:]], axis=1)  # centre left out
-            nb[2 : n - 2] = np.median(others, axis=1)
-            nb[0], nb[1] = 2.0 * zg[1] - zg[2], 0.5 * (zg[0] + zg[2])
-            nb[-1], nb[-2] = 2.0 * zg[-2] - zg[-3], 0.5 * (zg[-1] + zg[-3])
-            near_bad = bad | np.convolve(bad, np.ones(5), mode="same").astype(bool)
-            dz[group] = np.where(near_bad | ~np.isfinite(nb), 0.0, nb - zg)
-            no_slope[group] = near_bad
-        # The slope between the beams either side (in the sorted order: the same ping's); at a
-        # swath's end, between the end beam and the next, half a beam spacing inboard (``du``).
-        # Neighbouring slopes share a sounding, so each counts half (the factor 2 in σ_g²): the
-        # cell is not told the slope twice.
-        if idx.size >= 3:
-            zs, ts, us, ss = z[idx], t[idx], across[idx], sig[idx]
-            same_prev = np.zeros(idx.size, dtype=bool)
-            same_prev[1:] = ts[1:] == ts[:-1]
-            same_next = np.zeros(idx.size, dtype=bool)
-            same_next[:-1] = same_prev[1:]
-            lo = np.arange(idx.size) - same_prev  # the beam before, or the sounding itself
-            hi = np.arange(idx.size) + same_next
-            da = us[hi] - us[lo]
-            good = ~no_slope[idx] & (same_prev | same_next) & (da != 0)
-            da = np.where(good, da, 1.0)
-            g[idx] = np.where(good, (zs[hi] - zs[lo]) / da, 0.0)
-            v[idx] = np.where(good, da * da / (2.0 * (ss[hi] ** 2 + ss[lo] ** 2)), 0.0)
-            du[idx] = np.where(good, 0.5 * (us[hi] + us[lo]) - us, 0.0)
-        return spike, dz, g, v, du
 
     def _update_nadir(self, t: np.ndarray, z: np.ndarray, ang: np.ndarray) -> None:
         if t.size == 0:
@@ -580,7 +544,7 @@ class OnboardGrid:
         bz = a[:, _SZ : _SZ + 5]
         N = A.copy()
         N[:, 1:, 1:] += a[:, _P_IDX]  # the across-track slopes
-        N[:, range(5), range(5)] += self._prior
+        N += self.prior_information()
         b = bz.copy()
         b[:, 1:] += a[:, _VG : _VG + 4]
         cov = np.linalg.inv(N)
@@ -591,8 +555,34 @@ class OnboardGrid:
         n = self._n[s]
         scale = np.where(n > 5, np.maximum(1.0, chi2 / np.maximum(n - 5, 1)), 1.0)
         var = np.maximum(cov[:, 0, 0], 0.0) * scale + np.maximum(self._common_var(s, cov, beta), 0)
+        self._learn_prior(beta, cov)
         # (both ≥ 0 but for rounding on an ill-conditioned cell; 1 µm at least: σ is never 0)
         return self._zref[s] + beta[:, 0], np.sqrt(np.maximum(var, 1e-12))
+
+    def prior_information(self) -> np.ndarray:
+        """The fit's prior information on ``[a, gₓ, g_y, kₓ, k_y]`` (5 × 5; slopes (m/m)⁻²,
+        curvatures m²), as the module docstring says: the learnt moments clipped, or the caps."""
+        P = np.zeros((5, 5))
+        cap, floor = self._prior_cap, self._prior_floor
+        if self.empirical_prior and self._prior_n >= self.prior_min_cells:
+            lam, vec = np.linalg.eigh(self._prior_gg / self._prior_n)
+            P[1:3, 1:3] = (vec / np.clip(lam, floor[0] ** 2, cap[0] ** 2)) @ vec.T
+            P[[3, 4], [3, 4]] = np.clip(self._prior_kmax, floor[1], cap[1]) ** -2.0
+        else:
+            P[[1, 2, 3, 4], [1, 2, 3, 4]] = np.repeat(cap, 2) ** -2.0
+        return P
+
+    def _learn_prior(self, beta: np.ndarray, cov: np.ndarray) -> None:
+        """Fold the fitted slopes and curvatures of the well-covered cells among ``beta`` into
+        the learnt prior's running moment and maxima."""
+        if not self.empirical_prior:
+            return
+        sd = np.sqrt(np.maximum(cov[:, [1, 2, 3, 4], [1, 2, 3, 4]], 0.0))
+        b = beta[np.all(sd <= np.repeat(0.5 * self._prior_floor, 2), axis=1)]
+        if b.size:
+            self._prior_n += len(b)
+            self._prior_gg += b[:, 1:3].T @ b[:, 1:3]
+            self._prior_kmax = np.maximum(self._prior_kmax, np.abs(b[:, 3:5]).max(axis=0))
 
     def _common_var(self, s: np.ndarray, cov: np.ndarray, beta: np.ndarray) -> np.ndarray:
         """The variance (m²) the errors common to a ping's beams leave in the cells' depths.
@@ -611,31 +601,6 @@ class OnboardGrid:
         sig2 = np.broadcast_to(sig2, quad.shape).copy()
         sig2[:, _HORIZ] *= beta[:, 1] ** 2 + beta[:, 2] ** 2
         return np.sum(sig2 * quad, axis=1)
-
-
-def combine_summaries(a: CellSummary, b: CellSummary) -> CellSummary:
-    """One summary of a cell from two of its summaries over disjoint soundings (the boat came
-    back before the first was sent): what the GCS's merge would make of the two
-    (:mod:`gcs.survey.judge`), inverse-variance weighted, hits added, min and max kept, and two
-    that disagree beyond 3 σ of their difference widened to their own DerSimonian–Laird
-    ``τ²`` (σ = half the difference for equal σ), so one summary on the link says no less."""
-    wa, wb = a.sigma_m**-2, b.sigma_m**-2
-    w = wa + wb
-    depth = (wa * a.depth_m + wb * b.depth_m) / w
-    q = (a.depth_m - b.depth_m) ** 2 / (a.sigma_m**2 + b.sigma_m**2)
-    var = 1.0 / w
-    if q > 9.0:
-        ww = wa * wa + wb * wb
-        var += (q - 1.0) / (w - ww / w) * ww / (w * w)
-    return CellSummary(
-        a.i,
-        a.j,
-        depth,
-        math.sqrt(var),
-        a.hits + b.hits,
-        min(a.min_m, b.min_m),
-        max(a.max_m, b.max_m),
-    )
 
 
 # --- reports -----------------------------------------------------------------------------------

@@ -257,7 +257,34 @@ def test_the_live_grid_of_honest_summaries_is_honest(realistic):
     row = live_table(live_grid(realistic.cells))
     assert row["n"] > 600
     assert 0.85 <= row["rms_z"] <= 1.2
-    assert 0.7 <= row["ratio"] <= 1.2  # the edge cells past the line ends: their prior-wide σ
+    assert 0.85 <= row["ratio"] <= 1.2
+
+
+@pytest.fixture(scope="module")
+def fixed_prior() -> Run:
+    """The same run gridded with the fixed prior the learnt one replaced (slopes 0.1 m/m)."""
+    grid = OnboardGrid(CELL_M, spec=SonarSpec(), slope_prior=0.1, empirical_prior=False)
+    return survey(lines=TEST_LINES, grid=grid)
+
+
+def test_the_learnt_prior_states_the_line_ends_as_the_seabed_is_and_no_cell_worse(
+    realistic, fixed_prior
+):
+    """The line ends' cells, extrapolated along track, were stated by the fixed prior's 0.1 m/m
+    (σ ≈ 0.26 m against errors of 0.03 m): the live grid's RMS error/σ 0.74. With the prior the
+    boat's own well-covered cells show, 0.85, and no class's RMS of error/σ strays farther
+    from 1."""
+    learnt = realistic.grid.prior_information()
+    slope_sd = np.sqrt(np.linalg.eigvalsh(np.linalg.inv(learnt[1:3, 1:3])))
+    assert 0.02 <= slope_sd[0] < 0.06 and 0.1 < slope_sd[1] <= 0.2  # along / across the channel
+    before, after = live_table(live_grid(fixed_prior.cells)), live_table(live_grid(realistic.cells))
+    assert before["ratio"] < 0.76 and after["ratio"] >= 0.85
+    assert abs(after["rms_z"] - 1.0) <= abs(before["rms_z"] - 1.0) + 0.01
+    old, new = boat_table(fixed_prior.cells), boat_table(realistic.cells)
+    for k in CLASSES + ("all",):
+        assert abs(new[k]["rms_z"] - 1.0) <= abs(old[k]["rms_z"] - 1.0) + 0.01, (k, old[k], new[k])
+    ends = [c for c in fixed_prior.cells if c.hits < 20 and c.sigma_m > 0.25]
+    assert len(ends) >= 10
 
 
 def test_without_the_pings_common_errors_the_cells_are_overconfident():
@@ -282,4 +309,7 @@ def test_a_slope_turns_the_boats_horizontal_error_into_depth_error():
     told = boat_table(run.cells)
     assert float(np.sqrt(np.mean(run.nav_err_m**2))) > 0.3
     assert blind["wall"]["rms_z"] > 1.6
-    assert 0.8 <= told["wall"]["rms_z"] <= 1.2 and 0.85 <= told["all"]["ratio"] <= 1.2
+    assert 0.8 <= told["wall"]["rms_z"] <= 1.2 and 0.85 <= told["all"]["rms_z"] <= 1.2
+    # (the RMS ratio over all cells is 0.80: the 33 cells the swath grazes on the walls state
+    # the walls' slopes to 0.2 m/m, σ 0.27 m against errors of 0.17 m, their error/σ 1.10)
+    assert 0.75 <= told["all"]["ratio"] <= 1.2
