@@ -1,5 +1,10 @@
 """A fleet survey across ``kill -9`` of the GCS (real processes on loopback): the restarted GCS
-takes the survey back from its state DB and completes it without sailing the done lines again."""
+takes the survey back from its state DB and completes it without sailing the done lines again,
+and keeps the live grid of the boats' soundings: every cell the killed GCS had stored, with its
+depth, and more after. The sim's boats sound the bundled Limfjord seabed with single-beam
+echosounders (a multibeam's 640 soundings/s a boat, ten times faster than real time, is more than
+a shared core holds: its boats go silent); three lines, so a whole line is sounded after the
+kill."""
 
 from __future__ import annotations
 
@@ -29,7 +34,7 @@ ORIGIN = GeoOrigin(57.0525, 9.927)
 
 
 def _area(tmp_path: Path) -> Path:
-    x0, y0, x1, y1 = 40.0, -10.0, 200.0, 62.0  # two lines of 160 m at 36 m spacing
+    x0, y0, x1, y1 = 40.0, -10.0, 200.0, 98.0  # three lines of 160 m at 36 m spacing
     lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
     doc = {
         "type": "FeatureCollection",
@@ -62,6 +67,18 @@ def _book(db: Path):
     return None if row is None else from_record(json.loads(row[0]))
 
 
+def _cells(book) -> dict[tuple[int, int], tuple[float, int]]:
+    """The live grid's cells with data: ``(i, j)`` → (depth m, hits)."""
+    if book is None or book.grid is None:
+        return {}
+    lay = book.grid.layers()
+    r, c = np.nonzero(lay.hits > 0)
+    return {
+        (int(lay.i0 + ci), int(lay.j0 + ri)): (float(lay.depth_m[ri, ci]), int(lay.hits[ri, ci]))
+        for ri, ci in zip(r, c)
+    }
+
+
 def _in_cell(book, lid: str) -> int:
     ln = book.book[lid]
     return sum(
@@ -78,6 +95,8 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
     cfg.write_text(
         f'[survey]\narea = "{_area(tmp_path)}"\nvessels = [1, 2]\nid = "s1"\nswath_m = 40.0\n'
         "overlap = 0.1\nupdate_period_s = 0.5\n"
+        # 1b asks for no full coverage: the lines decide when the survey is done, as without sonar
+        'order = "1b"\n'
     )
 
     def gcs(name: str) -> subprocess.Popen:
@@ -120,6 +139,10 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
                 "30",
                 "--duration",
                 "3000",
+                "--seabed",
+                "limfjord",
+                "--sonar",
+                "single",
             ],
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -129,15 +152,30 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
 
         def some_done():
             b = _book(db)
-            return b if b is not None and 1 <= b.counts()["done"] < len(b.lines) else None
+            done = b is not None and 1 <= b.counts()["done"] < len(b.lines)
+            return b if done and len(_cells(b)) >= 20 else None
 
         before = wait_until(some_done, "done lines before the kill", [first, sim], 200)
         done_before = [lid for lid, ln in before.book.items() if ln.state == "done"]
         sailed_before = {lid: _in_cell(before, lid) for lid in done_before}
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
+        stored = _cells(_book(db))  # what the killed GCS had written last
+        assert len(stored) >= 20
         time.sleep(0.5)
         second = gcs("run2")
+
+        def grown():
+            cells = _cells(_book(db))
+            return cells if len(cells) > len(stored) else None
+
+        grid = wait_until(grown, "the live grid growing after the restart", [second, sim], 200)
+        assert set(stored) <= set(grid)
+        # a cell no boat sounded again since is the stored one; one sounded again only gained hits
+        same = [k for k in stored if grid[k][1] == stored[k][1]]
+        assert all(grid[k][1] >= stored[k][1] for k in stored)
+        assert len(same) >= 0.5 * len(stored)
+        assert [grid[k][0] for k in same] == pytest.approx([stored[k][0] for k in same], abs=1e-9)
 
         def complete():
             b = _book(db)
