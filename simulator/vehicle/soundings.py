@@ -50,24 +50,24 @@ observation of the fit's slope along the starboard direction at where it was mea
 sₑ, sₙ, 2x·sₑ, 2y·sₙ]``), weight ``1/σ_g²``.
 
 
-*Priors, learnt from the boat's own cells* (empirical Bayes). A cell the swath grazes at a line's
-end holds soundings along one edge only, and its centre is extrapolated 2.5 m along track by
-the slope the prior allows (and 6.25 m² by the curvature). A fixed prior wide enough for any
-water states σ ≈ 0.26 m there against errors of 0.03 m, and held the live grid's RMS error/σ to
-0.74. So the prior is what the seabed has shown in the boat's **well-covered** cells so far (the
-data hold their slopes and curvatures to half the floor below, 1σ), once ``prior_min_cells`` of
-them have closed (the caps until then). *Slopes*: their running second moment ``E[g gᵀ]``, a
-2 × 2 tensor in local ENU ((m/m)²: a channel's walls slope across it, hardly along), is the
-prior's covariance, its eigenvalues clipped to ``[floor², cap²]``. *Curvatures* (``k = ½
-∂²d/∂x²``, 1/m): per axis the running **maximum** of ``|k|``, not its RMS. Curvature is
-heavy-tailed, nil on the flats and 0.016 /m on the channel walls' shoulders, and an RMS
-(0.005 /m) states the cells grazed there 3× too tight. The caps are ``slope_prior`` (m/m) and
-``curvature_prior`` (1/m): 0.2 m/m, not 0.1, because a prior of 0.1 shrinks the walls'
-0.27–0.29 m/m to the flat, which the line ends' wide σ had hidden (the boat's RMS error/σ
-1.11 → 1.32 once the line ends are stated tightly). The floors are a tenth of the caps, so a
-flat start does not promise a flat wall. On ``tests/simulator/test_honest_sigma.py``'s run: the
-slopes 0.04 m/m along the channel, 0.12 across (by the RMS), curvatures up to 0.014 / 0.016 /m,
-the live grid's ratio 0.74 → 0.85.
+*Priors: along track learnt from the boat's own cells, across track fixed.* A cell the swath
+grazes at a line's end holds soundings along one edge only; its centre is extrapolated 2.5 m
+along track by the slope the prior allows (and 6.25 m² by the curvature): a fixed prior wide
+enough for any water states σ ≈ 0.26 m there against errors of 0.03 m. Along track the prior
+is therefore learnt (empirical Bayes) from the boat's **well-covered** cells (the data hold
+their slopes and curvatures to half the floor, 1σ), once ``prior_min_cells`` have closed: the
+RMS of their along-track slopes (m/m) and the running **maximum** of their along-track
+curvatures (1/m: heavy-tailed, nil on the flats and 0.016 /m on a wall's shoulder, where an RMS
+of 0.005 would be 3× too tight). A cell's along-track axis is the minor axis of its soundings'
+``Σw·s sᵀ`` (``s`` starboard). *Across track* the prior stays at the caps ``slope_prior``
+(0.2 m/m) and ``curvature_prior`` (0.02 /m): the pings' own slopes see the slope there, and what
+they miss (the outermost beam grazing a wall, no beam pair in the cell) is the heavy tail, a
+0.29 m/m wall among 0.05 m/m flats, that a learnt RMS would state 0.55 m off at σ 0.14 m (and
+0.2, not 0.1: 0.1 shrinks those walls toward the flat). Learnt values are clipped to ``[cap/10,
+cap]``; the per-ENU-axis curvature's variance weighs the along- and across-track ones by the
+axis's components squared. On ``tests/simulator/test_honest_sigma.py``'s runs: along-track slopes
+0.04 m/m RMS, curvatures to 0.014 /m; line ends' σ 0.26 → 0.12–0.2 m; the live grid's RMS
+error/σ 0.74 → 0.91 (7 lines), 0.83 → 0.87 (12); the boat's grazed cells' error/σ 1.58 → 0.95.
 
 *Its σ* is the fit's and the ping's: ``σ² = [N⁻¹]₀₀ · max(1, χ²/(n − 5)) + Σ_e σ_e² [N⁻¹ M_e
 N⁻¹]₀₀``. The first term is the sounder's own noise, independent per beam and ping (scaled up
@@ -125,9 +125,10 @@ SigmaModel = Callable[[np.ndarray, np.ndarray], np.ndarray]
 # the soundings (weight w = 1/σ², basis b = [1, x, y, x², y²]) the distinct entries of Σw·bbᵀ,
 # Σw·dz·b and Σw·dz²; for the across-track slope pseudo-observations g (weight v = 1/σ_g², rows
 # h = [sₑ, sₙ, 2x·sₑ, 2y·sₙ] on β's slopes and curvatures, (sₑ, sₙ) starboard) the distinct
-# entries of Σv·hhᵀ and Σv·g·h. Each sum is a product of two of a sounding's features
+# entries of Σv·hhᵀ and Σv·g·h; and Σw·[sₑ², sₑsₙ, sₙ²] (the cell's across-track axis, for the
+# prior). Each sum is a product of two of a sounding's features
 # ``F = [1, x, y, x², y², dz, h₁, h₂, h₃, h₄, g, f_roll, f_sound]`` and its w or v.
-_SW, _SZ, _SZZ, _VH, _VG, _COLS = 0, 15, 20, 21, 31, 35
+_SW, _SZ, _SZZ, _VH, _VG, _ST, _COLS = 0, 15, 20, 21, 31, 35, 38
 _UPPER5 = [(i, j) for i in range(5) for j in range(i, 5)]
 _UPPER4 = [(i, j) for i in range(4) for j in range(i, 4)]
 _PAIRS = (
@@ -136,6 +137,7 @@ _PAIRS = (
     + [(5, 5, 0)]
     + [(6 + i, 6 + j, 1) for i, j in _UPPER4]
     + [(10, 6 + j, 1) for j in range(4)]
+    + [(6, 6, 0), (6, 7, 0), (7, 7, 0)]
     # then each ping's response to its common errors (see _ping_update): the roll's and the
     # sound speed's factors on the soundings, and the slopes (roll tilts them); not kept
     + [(11, j, 0) for j in range(5)]
@@ -181,13 +183,15 @@ class OnboardGrid:
     reject_k, floor_m, floor_frac : float
         The flier test: reject beyond ``max(k·max(spread, σᵢ), floor_m + floor_frac·depth)``.
     slope_prior : float
-        1σ of the fit's slopes before the soundings (m/m): the cap of the learnt prior, and the
-        prior itself until it is learnt or without ``empirical_prior``.
+        1σ of the fit's slopes before the soundings (m/m): across track, and the cap of the
+        learnt along-track prior (the prior itself until it is learnt, or without
+        ``empirical_prior``).
     curvature_prior : float
         1σ of the fit's curvatures ``kₓ``, ``k_y`` (``z = a + gₓx + g_y y + kₓx² + k_y y²``,
         ``kₓ = ½ ∂²d/∂x²``) before the soundings (1/m), as ``slope_prior`` is.
     empirical_prior : bool
-        Learn the slopes' and curvatures' prior from the well-covered cells (module docstring).
+        Learn the along-track slope and curvature prior from the well-covered cells (module
+        docstring); across track the caps.
     prior_min_cells : int
         The well-covered cells the learnt prior needs before it is used.
     horizontal_sigma_m, horizontal_tau_s : float
@@ -257,8 +261,8 @@ class OnboardGrid:
         self.empirical_prior = bool(empirical_prior)
         self.prior_min_cells = int(prior_min_cells)
         self._prior_n = 0  # well-covered cells seen
-        self._prior_gg = np.zeros((2, 2))  # their Σ g gᵀ, (m/m)²
-        self._prior_kmax = np.zeros(2)  # their max |kₓ|, |k_y|, 1/m
+        self._prior_gg = 0.0  # their Σ (along-track slope)², (m/m)²
+        self._prior_kmax = 0.0  # their max |along-track curvature|, 1/m
         c = max_open_cells
         self._slot_of: dict[tuple[int, int], int] = {}
         self._free = list(range(c - 1, -1, -1))
@@ -544,7 +548,8 @@ class OnboardGrid:
         bz = a[:, _SZ : _SZ + 5]
         N = A.copy()
         N[:, 1:, 1:] += a[:, _P_IDX]  # the across-track slopes
-        N += self.prior_information()
+        along = self._along_track(a)
+        N += self._prior_information(along)
         b = bz.copy()
         b[:, 1:] += a[:, _VG : _VG + 4]
         cov = np.linalg.inv(N)
@@ -555,34 +560,54 @@ class OnboardGrid:
         n = self._n[s]
         scale = np.where(n > 5, np.maximum(1.0, chi2 / np.maximum(n - 5, 1)), 1.0)
         var = np.maximum(cov[:, 0, 0], 0.0) * scale + np.maximum(self._common_var(s, cov, beta), 0)
-        self._learn_prior(beta, cov)
+        self._learn_prior(beta, cov, along)
         # (both ≥ 0 but for rounding on an ill-conditioned cell; 1 µm at least: σ is never 0)
         return self._zref[s] + beta[:, 0], np.sqrt(np.maximum(var, 1e-12))
 
-    def prior_information(self) -> np.ndarray:
-        """The fit's prior information on ``[a, gₓ, g_y, kₓ, k_y]`` (5 × 5; slopes (m/m)⁻²,
-        curvatures m²), as the module docstring says: the learnt moments clipped, or the caps."""
-        P = np.zeros((5, 5))
+    @staticmethod
+    def _along_track(acc: np.ndarray) -> np.ndarray:
+        """Each cell's along-track unit vector (local ENU, (m, 2)): the minor axis of Σw·s sᵀ."""
+        txx, txy, tyy = acc[:, _ST], acc[:, _ST + 1], acc[:, _ST + 2]
+        theta = 0.5 * np.arctan2(2.0 * txy, txx - tyy)  # the starboard (major) axis
+        return np.column_stack([-np.sin(theta), np.cos(theta)])
+
+    def learnt_prior(self) -> tuple[float, float] | None:
+        """The learnt along-track prior: slope 1σ (m/m) and curvature bound (1/m), clipped to
+        ``[floor, cap]``; None while it is not learnt (fewer than ``prior_min_cells``)."""
+        if not self.empirical_prior or self._prior_n < self.prior_min_cells:
+            return None
         cap, floor = self._prior_cap, self._prior_floor
-        if self.empirical_prior and self._prior_n >= self.prior_min_cells:
-            lam, vec = np.linalg.eigh(self._prior_gg / self._prior_n)
-            P[1:3, 1:3] = (vec / np.clip(lam, floor[0] ** 2, cap[0] ** 2)) @ vec.T
-            P[[3, 4], [3, 4]] = np.clip(self._prior_kmax, floor[1], cap[1]) ** -2.0
-        else:
-            P[[1, 2, 3, 4], [1, 2, 3, 4]] = np.repeat(cap, 2) ** -2.0
+        g = math.sqrt(self._prior_gg / self._prior_n)
+        return (min(max(g, floor[0]), cap[0]), min(max(self._prior_kmax, floor[1]), cap[1]))
+
+    def _prior_information(self, along: np.ndarray) -> np.ndarray:
+        """The fits' prior information on ``[a, gₓ, g_y, kₓ, k_y]`` ((m, 5, 5); slopes (m/m)⁻²,
+        curvatures m²): along track the learnt prior, across track the caps (module docstring)."""
+        cap = self._prior_cap
+        learnt = self.learnt_prior()
+        g_al, k_al = cap if learnt is None else learnt
+        u = np.column_stack([along[:, 1], -along[:, 0]])  # starboard
+        P = np.zeros((len(along), 5, 5))
+        P[:, 1:3, 1:3] = along[:, :, None] * along[:, None, :] / g_al**2
+        P[:, 1:3, 1:3] += u[:, :, None] * u[:, None, :] / cap[0] ** 2
+        k_var = along**2 * k_al**2 + u**2 * cap[1] ** 2
+        P[:, [3, 4], [3, 4]] = 1.0 / k_var
         return P
 
-    def _learn_prior(self, beta: np.ndarray, cov: np.ndarray) -> None:
-        """Fold the fitted slopes and curvatures of the well-covered cells among ``beta`` into
-        the learnt prior's running moment and maxima."""
+    def _learn_prior(self, beta: np.ndarray, cov: np.ndarray, along: np.ndarray) -> None:
+        """Fold the along-track slopes and curvatures of the well-covered cells among ``beta``
+        into the learnt prior's running sum of squares and maximum."""
         if not self.empirical_prior:
             return
         sd = np.sqrt(np.maximum(cov[:, [1, 2, 3, 4], [1, 2, 3, 4]], 0.0))
-        b = beta[np.all(sd <= np.repeat(0.5 * self._prior_floor, 2), axis=1)]
-        if b.size:
-            self._prior_n += len(b)
-            self._prior_gg += b[:, 1:3].T @ b[:, 1:3]
-            self._prior_kmax = np.maximum(self._prior_kmax, np.abs(b[:, 3:5]).max(axis=0))
+        well = np.all(sd <= np.repeat(0.5 * self._prior_floor, 2), axis=1)
+        if well.any():
+            b, al = beta[well], along[well]
+            g = np.einsum("ki,ki->k", b[:, 1:3], al)
+            k = np.einsum("ki,ki->k", b[:, 3:5], al**2)
+            self._prior_n += int(well.sum())
+            self._prior_gg += float(g @ g)
+            self._prior_kmax = max(self._prior_kmax, float(np.abs(k).max()))
 
     def _common_var(self, s: np.ndarray, cov: np.ndarray, beta: np.ndarray) -> np.ndarray:
         """The variance (m²) the errors common to a ping's beams leave in the cells' depths.

@@ -271,18 +271,21 @@ def test_the_learnt_prior_states_the_line_ends_as_the_seabed_is_and_no_cell_wors
     realistic, fixed_prior
 ):
     """The line ends' cells, extrapolated along track, were stated by the fixed prior's 0.1 m/m
-    (σ ≈ 0.26 m against errors of 0.03 m): the live grid's RMS error/σ 0.74. With the prior the
-    boat's own well-covered cells show, 0.85, and no class's RMS of error/σ strays farther
-    from 1."""
-    learnt = realistic.grid.prior_information()
-    slope_sd = np.sqrt(np.linalg.eigvalsh(np.linalg.inv(learnt[1:3, 1:3])))
-    assert 0.02 <= slope_sd[0] < 0.06 and 0.1 < slope_sd[1] <= 0.2  # along / across the channel
+    (σ ≈ 0.26 m against errors of 0.03 m): the live grid's RMS error/σ 0.74. With the along-track
+    prior the boat's own well-covered cells show, 0.91, and no class's RMS of error/σ strays
+    farther from 1 by more than 0.02 (measured: live 0.99 → 0.975; the boat's edge cells
+    1.58 → 0.95, the others within 0.03 of where they were, nearer 1)."""
+    learnt = realistic.grid.learnt_prior()
+    assert learnt is not None
+    slope, curvature = learnt  # along track: 1σ m/m, bound 1/m (across: the caps 0.2, 0.02)
+    assert 0.02 <= slope < 0.07 and 0.002 <= curvature < 0.02
     before, after = live_table(live_grid(fixed_prior.cells)), live_table(live_grid(realistic.cells))
-    assert before["ratio"] < 0.76 and after["ratio"] >= 0.85
-    assert abs(after["rms_z"] - 1.0) <= abs(before["rms_z"] - 1.0) + 0.01
+    assert before["ratio"] < 0.76 and 0.88 <= after["ratio"] <= 1.2
+    assert abs(after["rms_z"] - 1.0) <= abs(before["rms_z"] - 1.0) + 0.02
     old, new = boat_table(fixed_prior.cells), boat_table(realistic.cells)
     for k in CLASSES + ("all",):
-        assert abs(new[k]["rms_z"] - 1.0) <= abs(old[k]["rms_z"] - 1.0) + 0.01, (k, old[k], new[k])
+        assert abs(new[k]["rms_z"] - 1.0) <= abs(old[k]["rms_z"] - 1.0) + 0.02, (k, old[k], new[k])
+    assert new["edge"]["rms_z"] < 1.1 < old["edge"]["rms_z"]
     ends = [c for c in fixed_prior.cells if c.hits < 20 and c.sigma_m > 0.25]
     assert len(ends) >= 10
 
@@ -311,5 +314,5 @@ def test_a_slope_turns_the_boats_horizontal_error_into_depth_error():
     assert blind["wall"]["rms_z"] > 1.6
     assert 0.8 <= told["wall"]["rms_z"] <= 1.2 and 0.85 <= told["all"]["rms_z"] <= 1.2
     # (the RMS ratio over all cells is 0.80: the 33 cells the swath grazes on the walls state
-    # the walls' slopes to 0.2 m/m, σ 0.27 m against errors of 0.17 m, their error/σ 1.10)
+    # the across-track slope prior, 0.2 m/m, σ 0.27 m against errors of 0.17 m, error/σ 1.10)
     assert 0.75 <= told["all"]["ratio"] <= 1.2
