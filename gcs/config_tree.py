@@ -199,6 +199,8 @@ class RadioConfig(_Table, frozen=True):
     # The boats' depth summaries (OCEANO_DEPTH_CELLS) the plan's depth slot carries, B/s a boat;
     # none: the survey's 8 B/s with a [survey] area, else 0 (no depth slot).
     depth_bytes_per_s: Annotated[float, Meta(ge=0, le=960)] | None = None
+    # The radio's packet (B): no uplink frame longer (SiK 250, 118 with ECC; XBee 256).
+    max_frame_bytes: Annotated[int, Meta(ge=64, le=280)] | None = None
 
 
 class RegistryConfig(_Table, frozen=True):
@@ -340,6 +342,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
             cycle_s=r.cycle_s,
             uplink_reserve=r.uplink_reserve,
             guard_s=r.guard_s,
+            max_frame_bytes=r.max_frame_bytes,
             depth_bytes_per_s=(
                 r.depth_bytes_per_s
                 if r.depth_bytes_per_s is not None

@@ -155,6 +155,7 @@ class GcsCore:
         self.transmitter = GcsTransmitter(
             self.registry, self.keys, config.timing, self.stats, self.radios
         )
+        self.transmitter.max_frame_bytes = config.max_frame_bytes
         #: Reads the files commands name: trusted until a shell serving operators binds it
         #: (gcs.service.shell).
         self.files: FileAccess = TRUSTED

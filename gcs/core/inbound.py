@@ -278,6 +278,7 @@ class Inbound:
                 t.channel(v.network).heard_in_slot(
                     v.sysid, v.plan_id_acked, nbytes, now_s
                 )  # (restored: its phase)
+                v.telemetry_s = now_s
                 batch: Sequence[dm.VesselSample]
                 if msgid == mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
                     telemetry = dm.Telemetry.from_mavlink(msg, t.steps)
@@ -366,7 +367,10 @@ class Inbound:
     def _heartbeat_in_slot(self, v: Vessel, now_s: float) -> None:
         """A HEARTBEAT from a vessel that holds its slot: it asks for one again (its telemetry
         folds the status in, so a vessel in its slot sends none). It gave its slot up after a
-        silence of the GCS, or was told its slot was released: its plan goes again."""
+        silence of the GCS, or was told its slot was released: its plan goes again. One whose
+        telemetry came since its last HEARTBEAT still holds its slot: it beats for its radio's
+        report (a SiK radio reports after HEARTBEATs, :mod:`simulator.vehicle.radioflow`)."""
+        beat_before, v.heartbeat_s = v.heartbeat_s, now_s
         plan = self._t.channel(v.network).plan
         if (
             self._t.config().encoding != "telemetry"
@@ -374,6 +378,7 @@ class Inbound:
             or plan.slot_of(v.sysid) is None
             or v.plan_id_acked != plan.plan_id
             or now_s - v.plan_acked_s < plan.cycle_s
+            or v.telemetry_s > beat_before  # telemetry since its last: a beat for its radio
         ):
             return  # (a HEARTBEAT queued before the plan may follow its acknowledgement)
         v.plan_id_acked, v.plan_acked = None, None

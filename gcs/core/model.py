@@ -148,6 +148,8 @@ class CoreConfig:
     #: lattice's cell size (m) the plan tells the boats.
     depth_bytes_per_s: float = 0.0
     cell_m: float = DEFAULT_CELL_M
+    #: The radio's packet (B): no uplink frame is longer (None: the slot is the only bound).
+    max_frame_bytes: int | None = None
 
     def __post_init__(self) -> None:
         w = self.sample_age_window
@@ -219,6 +221,8 @@ class Vessel:
     plan_id_acked: int | None = -1  # None: it gave its slot up and beat for a new one
     plan_acked: object = None  # the OCEANO_LINK_PLAN (dialect LinkPlan) it acknowledged last
     plan_acked_s: float = -math.inf  # when (s)
+    telemetry_s: float = -math.inf  # its last telemetry frame's arrival (s)
+    heartbeat_s: float = -math.inf  # its last HEARTBEAT's (s)
     origin_held: bool = False  # it acknowledged (or reported) the GCS's origin
     join_s: float | None = None  # from its first frame to its first slot confirmed (s)
     ages: SampleAgeRing | None = None  # of its oceano samples, once it sends some

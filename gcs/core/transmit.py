@@ -9,6 +9,10 @@ vessel that does not yet keep to its slot gets only its setup, so the contended 
 as little as possible. The slot is checked before a frame is encoded, so an unsent frame never
 takes a sequence number.
 
+With ``max_frame_bytes`` (the radio's packet: ``[radio] max_frame_bytes``, SiK 250 B, 118 with
+ECC, an XBee's 256) no uplink frame is longer: a window carries fewer points, a link plan for many
+vessels fewer of them, each vessel's own frame is checked against it before it is encoded.
+
 A network whose radio reports its buffer (RADIO_STATUS, :mod:`gcs.core.radio`) has its uplink
 gated by it: the ``flow`` collaborator says how many of the slot's bytes may go this cycle (the
 beacon always goes), and is told what each cycle wrote.
@@ -86,6 +90,8 @@ class GcsTransmitter:
         self.keys = keys
         self.timing = timing
         self.stats = stats  # the core's counters: beacons, uplink bytes and frames, failures
+        #: The radio's packet (B): no frame built here is longer (None: the slot is the bound).
+        self.max_frame_bytes: int | None = None
         #: The transmit gate: networks this GCS must not transmit on (a standby's, or fenced by a
         #: newer claim, see :mod:`gcs.mesh.role`): their cycles send nothing and change nothing.
         self.fenced: set[int] = set()
@@ -215,7 +221,7 @@ class GcsTransmitter:
         while progress and budget >= MIN_FRAME_BYTES:
             progress = False
             for v in order:
-                data, events = self._next(v, ch, plan, now_s, budget)
+                data, events = self._next(v, ch, plan, now_s, self._room(budget))
                 for e in events:
                     self.stats["uplink_failures"] += 1
                     actions.append(Notice("warning", f"{v.name}: {e.what}", v.vid))
@@ -267,16 +273,22 @@ class GcsTransmitter:
         if len(due) < 2:
             return budget
         first = min(index[s] for s in due)
-        picked = [s for s in due if index[s] - first < MAX_PLAN_RUN]
-        span = max(index[s] for s in picked) - first + 1
-        size = (
-            ch.encoder.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN)
-            - FOR_MANY_BYTES
-            + 2
-            + span
-            - (0 if plan.depth_slot_len_s else DEPTH_SLOT_FIELD_BYTES)
-        )
-        if len(picked) < 2 or size > budget:
+        picked = sorted((s for s in due if index[s] - first < MAX_PLAN_RUN), key=index.__getitem__)
+
+        def size() -> int:
+            span = index[picked[-1]] - first + 1
+            return (
+                ch.encoder.max_frame_len(mav.MAVLINK_MSG_ID_OCEANO_LINK_PLAN)
+                - FOR_MANY_BYTES
+                + 2
+                + span
+                - (0 if plan.depth_slot_len_s else DEPTH_SLOT_FIELD_BYTES)
+            )
+
+        cap = self.max_frame_bytes
+        while cap is not None and len(picked) > 2 and size() > cap:  # the radio's packet: fewer
+            picked.pop()
+        if len(picked) < 2 or size() > self._room(budget):
             return budget
         frame = ch.encoder.encode(plan.message_for_many(picked))
         for s in picked:
@@ -287,6 +299,10 @@ class GcsTransmitter:
         self.stats["uplink_frames"] += 1
         actions.extend(Send(link, addr, frame) for link, addr in dests)
         return budget - len(frame)
+
+    def _room(self, budget: int) -> int:
+        """The bytes one frame may take: what is left of the slot, at most the radio's packet."""
+        return budget if self.max_frame_bytes is None else min(budget, self.max_frame_bytes)
 
     def _wait(self, item: Acked, cycle_s: float) -> float:
         """How long a setup frame waits for its acknowledgement before it goes again (s).

@@ -102,6 +102,14 @@ class VehicleConfig:
         the answer to an accepted window, which then stay off the radio. ``"batch"``:
         OCEANO_SAMPLE_BATCH with HEARTBEAT and PATH_ACK (the encoding before it, kept to
         compare).
+    radio_heartbeat_s : float or None
+        Under a link plan, a HEARTBEAT every this many seconds (simulated) so that a radio which
+        reports after HEARTBEATs (SiK) reports to the boat (:mod:`simulator.vehicle.radioflow`):
+        None (default) every 5 s once the radio has reported, 0 never.
+    max_frame_bytes : int or None
+        The radio's packet (B): no frame the boat builds for a slot (telemetry, depth cells) is
+        longer, signature included; None: no limit beyond the slot's. 250 for a SiK radio (118
+        with ECC), 256 for an XBee (:data:`simulator.radio.profiles.MAX_FRAME_BYTES`).
     """
 
     baud: float = float(BAUD)
@@ -132,6 +140,8 @@ class VehicleConfig:
     depth_min_cells: int = 32
     depth_max_age_s: float = 12.0
     depth_step_m: float = 0.01
+    radio_heartbeat_s: float | None = None
+    max_frame_bytes: int | None = None
 
     def __post_init__(self) -> None:
         if self.downlink not in ("telemetry", "batch"):
@@ -174,6 +184,16 @@ class VehicleConfig:
             raise SimulatorParameterError(
                 f"VehicleConfig.depth_max_age_s = {self.depth_max_age_s!r}, depth_step_m = "
                 f"{self.depth_step_m!r}: must be > 0"
+            )
+        if self.radio_heartbeat_s is not None and not (
+            self.radio_heartbeat_s >= 0 and self.radio_heartbeat_s < float("inf")
+        ):
+            raise SimulatorParameterError(
+                f"VehicleConfig.radio_heartbeat_s = {self.radio_heartbeat_s!r}: must be >= 0"
+            )
+        if self.max_frame_bytes is not None and not 64 <= self.max_frame_bytes <= 280:
+            raise SimulatorParameterError(
+                f"VehicleConfig.max_frame_bytes = {self.max_frame_bytes!r}: need 64..280 (or None)"
             )
         if not self.std_interval_s >= 0:
             raise SimulatorParameterError(

@@ -548,7 +548,7 @@ class VehicleCore:
             if ev.sysid == self._config.gcs_sysid:
                 self.schedule.beacon(now_s, m.custom_mode if m.type == mav.MAV_TYPE_GCS else 0)
         elif msgid == MSG_ID_RADIO_STATUS:  # its radio's buffer: the streams slow or speed up
-            self.telemetry.radio_status(m.txbuf)
+            self.telemetry.radio_status(m.txbuf, now_s)
         elif msgid in COMMAND_MESSAGES:
             self.commands.handle(ev, now_s)
         elif (

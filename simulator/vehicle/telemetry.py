@@ -13,9 +13,10 @@ replaces a queued older one. With telemetry frames the status they carry replace
 HEARTBEAT, the PATH_ACK progress report and the answer to an accepted window under a link plan.
 
 A radio that reports its buffer (a SiK radio's RADIO_STATUS after the boat's HEARTBEATs) slows
-the streams as ArduPilot's ``GCS_MAVLINK::handle_radio_status`` does: :func:`stream_slowdown_ms`
-adds to every stream's interval while the radio's buffer is filling and takes it back as it
-empties (:meth:`TelemetryStreams.radio_status`); the HEARTBEAT keeps its 1 Hz.
+the streams as ArduPilot's ``GCS_MAVLINK::handle_radio_status`` does and thins the telemetry
+frames, and under a plan the boat beats every few seconds so that its radio reports at all
+(:mod:`simulator.vehicle.radioflow`); the HEARTBEAT keeps its 1 Hz without a plan. A frame built
+for its slot never exceeds ``VehicleConfig.max_frame_bytes`` (the radio's packet).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from dialect.wrap import UINT32_RANGE, serial_delta
 from simulator.sensors import SensorReading
 from simulator.vehicle.config import VehicleConfig
 from simulator.vehicle.missions import mission_current_message
+from simulator.vehicle.radioflow import RadioFlow
 from simulator.vehicle.soundings import combine_summaries
 from simulator.vehicle.state import (
     MANUAL_MODES,
@@ -77,28 +79,6 @@ ARDUPILOT_INTERVALS_S = {
     mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 }
-#: ArduPilot's flow control: below these ``txbuf`` (% free) the streams slow, above them they speed
-#: up again, by these steps (ms), and the slowdown grows only while under its bound (ms).
-SLOW_A_LOT_PCT, SLOW_PCT, FAST_PCT, FAST_A_LOT_PCT = 20, 50, 90, 95
-SLOW_A_LOT_MS, SLOW_MS, FAST_MS, FAST_A_LOT_MS = 60, 20, 20, 40
-MAX_SLOWDOWN_MS, FAST_A_LOT_ABOVE_MS = 2000, 200
-
-
-def stream_slowdown_ms(slowdown_ms: int, txbuf_pct: int) -> int:
-    """The streams' slowdown (ms added to every interval) after a RADIO_STATUS of ``txbuf_pct``
-    free: ArduPilot's rule, < 20 %: +60 ms, < 50 %: +20 ms (while below 2 000 ms), > 95 %: −40 ms
-    (while above 200 ms), > 90 %: −20 ms (down to 0)."""
-    if txbuf_pct < SLOW_A_LOT_PCT and slowdown_ms < MAX_SLOWDOWN_MS:
-        return slowdown_ms + SLOW_A_LOT_MS
-    if txbuf_pct < SLOW_PCT and slowdown_ms < MAX_SLOWDOWN_MS:
-        return slowdown_ms + SLOW_MS
-    if txbuf_pct > FAST_A_LOT_PCT and slowdown_ms > FAST_A_LOT_ABOVE_MS:
-        return slowdown_ms - FAST_A_LOT_MS
-    if txbuf_pct > FAST_PCT and slowdown_ms > 0:
-        return max(0, slowdown_ms - FAST_MS)
-    return slowdown_ms
-
-
 #: Messages MAV_CMD_REQUEST_MESSAGE can ask for (besides the streams).
 REQUESTABLE = frozenset(STANDARD_STREAMS) | {
     mav.MAVLINK_MSG_ID_HEARTBEAT,
@@ -185,20 +165,16 @@ class TelemetryStreams:
         self.tx = tx
         self.helm = helm
         self._samples: list[VesselSample] = []
-        self._live: _LiveFrame | None = (
-            None  # the telemetry frame queued, until it takes its samples
-        )
-        self.scratch = mav.MAVLink(
-            None, sysid, mav.MAV_COMP_ID_AUTOPILOT1
-        )  # packs to measure, no sequence spent
+        self._live: _LiveFrame | None = None  # the telemetry frame queued, until it is sent
+        self.scratch = mav.MAVLink(None, sysid, mav.MAV_COMP_ID_AUTOPILOT1)  # packs to measure
         self.samples_dropped = 0
         self._last_sample_s = -math.inf
+        self._queued_s = -math.inf  # when the last telemetry frame was queued
         self._intervals: dict[int, float] = {}  # SET_MESSAGE_INTERVAL overrides (s; 0 = off)
         self._next_due: dict[object, float] = {}
         self._last_progress_cycle: float | None = None
-        #: ArduPilot's ``stream_slowdown_ms`` (:func:`stream_slowdown_ms`), simulated ms.
-        self.slowdown_ms = 0
-        self.radio_reports = 0
+        #: The radio's reports, the slowdown and the radio HEARTBEAT (:mod:`.radioflow`).
+        self.flow = RadioFlow(config.radio_heartbeat_s)
         #: ``time_boot_ms`` at ``boot_s`` (ms): an autopilot that had run this long before the
         #: simulation began (2**32 - 10_000: 10 s before its clock wraps, 49.7 days after it
         #: booted).
@@ -237,9 +213,14 @@ class TelemetryStreams:
             # cycle goes, so a slot taken by an answer costs samples, never a growing backlog.
             self.samples_dropped += len(self._samples) - batch_len
             del self._samples[:-batch_len]
-        if len(self._samples) >= batch_len and (
-            self._live is None or self._live.taken or not self.tx.holds(self._live)
+        # A slow radio's frames go every other cycle (.radioflow), whose samples are the newest.
+        spaced = plan is None or self.flow.frame_due(reading.t_s - self._queued_s, plan.cycle_s)
+        if (
+            spaced
+            and len(self._samples) >= batch_len
+            and (self._live is None or self._live.taken or not self.tx.holds(self._live))
         ):
+            self._queued_s = reading.t_s
             steps = plan.step_mult if plan is not None else tc.FULL_STEPS
             self._live = _LiveFrame(self, steps)
             self.tx.queue(self._live)
@@ -311,10 +292,18 @@ class TelemetryStreams:
             return 0.0
         return self.config.std_interval_s
 
-    def radio_status(self, txbuf_pct: int) -> None:
-        """A RADIO_STATUS from the boat's radio: its buffer ``txbuf_pct`` % free."""
-        self.radio_reports += 1
-        self.slowdown_ms = stream_slowdown_ms(self.slowdown_ms, int(txbuf_pct))
+    def radio_status(self, txbuf_pct: int, now_s: float | None = None) -> None:
+        """A RADIO_STATUS from the boat's radio at ``now_s``: its buffer ``txbuf_pct`` % free."""
+        self.flow.report(txbuf_pct, now_s)
+
+    @property
+    def slowdown_ms(self) -> int:
+        """ArduPilot's ``stream_slowdown_ms`` (simulated ms)."""
+        return self.flow.slowdown_ms
+
+    @property
+    def radio_reports(self) -> int:
+        return self.flow.reports
 
     def set_interval(self, msgid: int, interval_us: float) -> int:
         """MAV_CMD_SET_MESSAGE_INTERVAL: < 0 off, 0 back to the default; returns the MAV_RESULT."""
@@ -338,6 +327,7 @@ class TelemetryStreams:
         self._last_progress_cycle = None
         if self.folds_status:
             self.tx.discard("heartbeat")
+            self._next_due.pop("radio-heartbeat", None)
         for msgid in STANDARD_STREAMS:
             self._next_due.pop(msgid, None)
 
@@ -360,12 +350,15 @@ class TelemetryStreams:
         # HEARTBEAT alone (it tells a GCS the boat is there).
         quiet = self.schedule.quiet(now_s)
         beat = not quiet or self.schedule.listening(now_s)
-        if (
-            not self.folds_status
-            and beat
-            and self._due("heartbeat", now_s, cfg.heartbeat_interval_s)
-        ):
-            tx.queue(self.heartbeat(), key="heartbeat")
+        if not self.folds_status:
+            if beat and self._due("heartbeat", now_s, cfg.heartbeat_interval_s):
+                tx.queue(self.heartbeat(), key="heartbeat")
+        elif (every := self.flow.heartbeat_interval_s) > 0:
+            # For the radio's report (.radioflow); the first a period into the plan, when the
+            # GCS hears the boat's telemetry (a HEARTBEAT without it asks for a new slot).
+            self._next_due.setdefault("radio-heartbeat", now_s + every)
+            if self._due("radio-heartbeat", now_s, every):
+                tx.queue(self.heartbeat(), key="heartbeat")
         if quiet:
             return
         slowdown_s = self.slowdown_ms / 1000.0
@@ -545,15 +538,25 @@ class _LiveFrame:
             tuple(samples), self._telemetry.status(), self._steps, self._steps != tc.FULL_STEPS
         )
 
+    def _pool(self) -> list[VesselSample]:
+        """The waiting samples this frame may carry: thinned while the radio fills."""
+        t = self._telemetry
+        plan = t.schedule.plan
+        return t.flow.thin(t.waiting, plan.cycle_s if plan is not None else 1.0)
+
     def _samples(self):
-        waiting = self._telemetry.waiting
+        waiting = self._pool()
         return waiting[-self._keep :] if self._keep else waiting
 
     def fit(self, max_bytes: int) -> None:
-        waiting = self._telemetry.waiting
+        waiting = self._pool()
         n = len(waiting)
         self._keep = None
-        for k in range(n, (n + 1) // 2 - 1, -1):
+        cap = self._telemetry.config.max_frame_bytes
+        # Late in a slot it sheds down to half its samples (else it waits for the next slot
+        # whole); held under the radio's packet it sheds as many as it must.
+        least = 1 if cap is not None and max_bytes >= cap - 13 else (n + 1) // 2
+        for k in range(n, least - 1, -1):
             if (
                 k
                 and len(self._frame(waiting[-k:]).to_mavlink().pack(self._telemetry.scratch))

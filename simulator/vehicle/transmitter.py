@@ -341,7 +341,9 @@ class Transmitter:
         start = max(now_s, self._busy_until, window[0])
         if start > now_s + horizon_s + 1e-9 or start >= window[1] or not filler.ready(now_s):
             return []
-        room = int((window[1] - start) * self.config.baud / self.config.bits_per_byte + 1e-6)
+        room = self._capped(
+            int((window[1] - start) * self.config.baud / self.config.bits_per_byte + 1e-6)
+        )
         if self._mav.signing.sign_outgoing:
             room -= 13  # the filler measures its frame unsigned
         filler.fit(room)
@@ -368,6 +370,7 @@ class Transmitter:
             if window is None or self._telemetry_slot != round(window[0], 6):
                 return []  # not in a slot, or this slot's telemetry has not gone yet
             room = int((window[1] - start) * self.config.baud / self.config.bits_per_byte)
+        room = self._capped(room)
         if self._mav.signing.sign_outgoing:
             room -= 13  # the filler measures its frame unsigned
         filler.fit(room)
@@ -412,11 +415,13 @@ class Transmitter:
             out = q[0]
             if isinstance(out.msg, FitsSlot):
                 # Built for what is left of the slot: late in it, or longer than planned, it sheds
-                # its oldest samples rather than wait a cycle or run into the next boat's slot.
+                # its oldest samples rather than wait a cycle or run into the next boat's slot;
+                # and never longer than the radio's packet.
+                room = math.inf
                 if slot_end < math.inf:
-                    out.msg.fit(
-                        int((slot_end - start) * self.config.baud / self.config.bits_per_byte)
-                    )
+                    room = int((slot_end - start) * self.config.baud / self.config.bits_per_byte)
+                if room < math.inf or self.config.max_frame_bytes is not None:
+                    out.msg.fit(self._capped(room, unsigned=True))
                 out.length = out.msg.measure()
             if not out.length:
                 out.length = len(out.msg.pack(self._scratch))
@@ -458,6 +463,15 @@ class Transmitter:
             return []
         self._busy_until = start + max(self.airtime_s(len(frame)), self.config.min_gap_s)
         return [frame]
+
+    def _capped(self, room: float, unsigned: bool = False) -> int:
+        """``room`` (B) held to ``max_frame_bytes``; ``unsigned``: as a frame measured without its
+        signature (13 B) must be to fit once signed."""
+        cap = self.config.max_frame_bytes
+        if cap is not None:
+            sig = 13 if unsigned and self._mav.signing.sign_outgoing else 0
+            room = min(room, cap - sig)
+        return int(room) if room < math.inf else 248 + 25
 
     def _pack(self, msg) -> bytes:
         if self._signing_clock is not None:

@@ -9,7 +9,7 @@ from planner import GeoOrigin
 from simulator.fleet import SimFleet
 from simulator.radio.sik import RADIO_COMPID, RADIO_SYSID
 from simulator.vehicle import VehicleConfig
-from simulator.vehicle.telemetry import MAX_SLOWDOWN_MS, stream_slowdown_ms
+from simulator.vehicle.radioflow import MAX_SLOWDOWN_MS, stream_slowdown_ms
 
 RADIO = Encoder(RADIO_SYSID, RADIO_COMPID)
 
