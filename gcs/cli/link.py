@@ -4,7 +4,8 @@ default; a SiK or XBee radio with ``--radio``).
 Each side is a UDP endpoint or a pty serial device (``serial-pty``: the GCS or the boats open the
 ``/dev/pts/N`` it prints with ``serial:/dev/pts/N:57600``, as a USB radio; ``serial-pty:PATH`` also
 links it at ``PATH``); the device names are printed one a line (``gcs-side DEVICE``, ``boats-side
-DEVICE``) on stdout, or as one JSON object with ``--json``; SIGUSR1 unplugs every pty side linked at
+DEVICE``) on stdout, or as one JSON object with ``--json`` (with ``started_unix``, the UTC of link
+time 0); SIGUSR1 unplugs every pty side linked at
 a PATH and plugs a new one in there (a USB radio pulled out and put back). ``--radio`` picks the
 radio (see :mod:`simulator.radio`): ``transparent`` (the default, the channel below), ``sik`` (a SiK
 pair: ``--air-rate`` kbit/s apart from the serial baud, ``--ecc``, MAVLink framing, TDM,
@@ -18,8 +19,10 @@ frames from different stations collide and are lost (default), or with ``--csma`
 free channel. Random and bursty (Gilbert–Elliott) loss, bit errors and latency are optional; a
 seed makes the random part reproducible. ``--speed X`` emulates the airtime X times faster (the
 baud times X, the latency over X) for boats and a GCS that run X times faster than the wall
-clock. Statistics are printed at exit (in simulated seconds), and written as JSON with
-``--stats-json``.
+clock. ``--outage START:DURATION[,...]`` drops everything on the air both ways in those windows of
+link time (simulated seconds since the relay started): a boat's link that drops and returns.
+Statistics are printed at exit (in simulated seconds; the outages as ``outages_s`` and the frames
+they took as ``dropped_outage``), and written as JSON with ``--stats-json``.
 """
 
 from __future__ import annotations
@@ -155,6 +158,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="listen before talk: queue until the channel is free instead of colliding",
     )
+    parser.add_argument(
+        "--outage",
+        type=_outages,
+        default=(),
+        metavar="START:DURATION[,...]",
+        help="drop everything on the air both ways from START for DURATION (s of link time: "
+        "simulated seconds since the relay started, as its statistics), one window or many, "
+        "e.g. 40:8 or 30:5,90:10 (a boat behind an island, then back)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(
         "--duration",
@@ -178,6 +190,30 @@ def _burst(text: str | None):
         raise ValueError(f"--burst {text!r}: need 2 to 4 comma-separated numbers")
     names = ("p_good_to_bad", "p_bad_to_good", "loss_bad", "loss_good")
     return GilbertElliott(**dict(zip(names, parts)))
+
+
+def _outages(text: str) -> tuple[tuple[float, float], ...]:
+    """``START:DURATION[,...]`` (s) as ``((start_s, end_s), ...)``, in order, apart."""
+    import itertools
+    import math
+
+    out: list[tuple[float, float]] = []
+    for part in text.split(","):
+        start_text, sep, dur_text = part.strip().partition(":")
+        try:
+            start, dur = float(start_text), float(dur_text)
+        except ValueError:
+            start = dur = math.nan
+        if not sep or not (math.isfinite(start) and math.isfinite(dur) and start >= 0 < dur):
+            raise argparse.ArgumentTypeError(
+                f"--outage {part.strip()!r}: need START:DURATION, seconds, START >= 0, DURATION > 0"
+            )
+        out.append((start, start + dur))
+    out.sort()
+    for (_, end), (start, _) in itertools.pairwise(out):
+        if start < end:
+            raise argparse.ArgumentTypeError(f"--outage {text!r}: windows overlap")
+    return tuple(out)
 
 
 def _shown(addr) -> str:
@@ -209,6 +245,8 @@ def run(args: argparse.Namespace) -> int:
             ber=args.ber,
             latency_s=args.latency / args.speed,
             csma=args.csma,
+            # link time (simulated s) to the relay's clock (wall s since it started)
+            outages=tuple((a / args.speed, b / args.speed) for a, b in args.outage),
         )
         sik = SikParams(
             air_rate_kbps=args.air_rate,
@@ -250,6 +288,12 @@ def run(args: argparse.Namespace) -> int:
 
         def ready(addrs):
             shown = {side: _shown(a) for side, a in addrs.items()}
+            for a, b in args.outage:
+                print(
+                    f"oceano link: outage from {a:g} s to {b:g} s of link time",
+                    file=sys.stderr,
+                    flush=True,
+                )
             print(
                 f"oceano link: boats side {shown['boats']}, gcs side {shown['gcs']}, "
                 f"{radio.capacity_bytes_per_s:.0f} bytes/s, "
@@ -261,15 +305,17 @@ def run(args: argparse.Namespace) -> int:
                 file=sys.stderr,
                 flush=True,
             )
-            if args.json:
+            if args.json:  # started_unix: link time 0 (outages, statistics) as UTC
                 doc = {f"{side}_side": a for side, a in shown.items()}
-                print(json.dumps({**doc, "radio": args.radio}), flush=True)
+                doc |= {"radio": args.radio, "started_unix": started_unix}
+                print(json.dumps(doc), flush=True)
             else:
                 for side in ("gcs", "boats"):
                     if isinstance(addrs[side], str):
                         print(f"{side}-side {addrs[side]}", flush=True)
 
         t0 = time.monotonic()
+        started_unix = time.time()  # the relay's clock starts now: link time 0
         core = await serve(
             args.boats_side,
             args.gcs_side,
@@ -288,6 +334,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano link: {exc}", file=sys.stderr)
         return 1
     report = stats_report(core, elapsed, args.speed)
+    report["outages_s"] = [[a, b] for a, b in args.outage]  # link time; dropped_outage counts
     text = json.dumps(report, indent=2)
     if args.stats_json:
         with open(args.stats_json, "w", encoding="utf-8") as fh:

@@ -157,6 +157,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"radio baud rate for the boats' airtime pacing (default {BAUD})",
     )
     parser.add_argument(
+        "--radio-heartbeat-s",
+        type=float,
+        default=None,
+        metavar="S",
+        help="under a link plan, a HEARTBEAT every S simulated s so that a SiK radio reports its "
+        "buffer (default: every 5 s once the radio has reported; 0: never)",
+    )
+    parser.add_argument(
         "--signing-key",
         default=None,
         metavar="FILE",
@@ -329,6 +337,7 @@ def run(args: argparse.Namespace) -> int:
             baud=args.baud,
             standard_only=args.standard_only,
             mission_item_timeout_s=1.5 * max(1.0, args.speed),
+            radio_heartbeat_s=args.radio_heartbeat_s,
             **_signing_config(args),
         )
         sonar = _sonar(args, origin)

@@ -142,7 +142,7 @@ class RadioParams:
     reorder_delay_s : float
     outages : tuple of (start_s, end_s)
         Scheduled outages (a boat behind an island, a jammer): every frame whose airtime
-        overlaps one is lost (counted as ``dropped_burst``).
+        overlaps one is lost (counted as ``dropped_burst`` and ``dropped_outage``).
     """
 
     baud: float = float(BAUD)
@@ -214,6 +214,7 @@ class RadioStats:
     gcs_overlaps: int = 0
     dropped_random: int = 0
     dropped_burst: int = 0
+    dropped_outage: int = 0  # in a scheduled outage (counted in dropped_burst too)
     dropped_queue: int = 0
     corrupted: int = 0
     bits_flipped: int = 0
@@ -421,6 +422,7 @@ class RadioChannel:
             rng = self._rng
             if p.outages and any(a < tx.end_s and tx.start_s < b for a, b in p.outages):
                 self.stats.dropped_burst += 1
+                self.stats.dropped_outage += 1
                 self._lose(tx)
                 continue
             if p.burst is not None:

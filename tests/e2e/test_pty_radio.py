@@ -1,16 +1,21 @@
-"""Three SITL boats and the GCS on real serial devices through an emulated radio: ``oceano link
---radio sik --gcs-side serial-pty --boats-side serial-pty`` makes two ptys, the GCS opens one as
-``serial:/dev/pts/N:57600`` and ``oceano sim --boats 3`` the other, as they would USB radios; the
-boats complete their missions, the radio injected RADIO_STATUS after the heartbeats it forwarded,
-and its buffer never overflowed; the GCS's pty, unplugged and plugged in again mid-mission
-(``oceano link`` on SIGUSR1), is reopened and the fleet heard again. With ``--radio xbee`` the
-GCS opens its side as ``xbee:PATH:57600`` and speaks API frames to the radio."""
+"""Three SITL boats and the GCS on real serial devices through an emulated radio, one test for each
+profile (``transparent``, ``sik``, ``sik-multipoint``, ``xbee``): ``oceano link --radio R
+--gcs-side serial-pty --boats-side serial-pty`` makes two ptys, the GCS opens one as
+``serial:/dev/pts/N:57600`` (``xbee:PATH:57600`` on the XBee, speaking API frames to the radio) and
+``oceano sim --boats 3`` the other, as they would USB radios, and the boats complete their missions.
+The GCS's pty, unplugged and plugged in again mid-mission (``oceano link`` on SIGUSR1), is reopened
+and the fleet heard again within 3 s of link time. On SiK the radio injected RADIO_STATUS after the
+heartbeats it forwarded (the boats' too: they beat for it under the plan), neither buffer
+overflowed, and the link dropped for 6 s (``--outage``) comes back with every boat heard and its
+mission going on within 2 cycles. Times are judged in link time (the relay's ``started_unix`` and
+the GCS's tlog), never by the test's own clock."""
 
 from __future__ import annotations
 
 import asyncio
 import json
 import signal
+import struct
 import time
 from pathlib import Path
 
@@ -18,7 +23,9 @@ import pytest
 import serial
 
 import dialect as mav
+from dialect import telemetry_codec as tc
 from dialect.stream import Encoder, Frame, FrameParser
+from gcs.core import CoreConfig
 from gcs.sitl.relay import serve
 from simulator.radio.sik import SikLink, SikParams
 from tests.procs import ProcessGroup, leg_mission, read_states, wait_until, wait_until_async
@@ -27,6 +34,10 @@ pytestmark = pytest.mark.e2e
 
 SPEED = 2.0  # 3 boats at 5 Hz on a loaded 2-core machine: see tests/e2e/test_restart_quiet.py
 BOATS = (1, 2, 3)
+CYCLE_S = 1.0  # the link plan's cycle (the GCS's default)
+#: SiK: the link drops both ways for OUTAGE_S from OUTAGE_AT_S of link time, mid-mission (the boats
+#: are heard from ~15 s and sail 90 m legs, ~50 s).
+OUTAGE_AT_S, OUTAGE_S = 45.0, 6.0
 
 
 def _devices(log: Path) -> dict | None:
@@ -36,18 +47,40 @@ def _devices(log: Path) -> dict | None:
     return None
 
 
-@pytest.mark.parametrize(("radio", "gcs_form"), [("sik", "serial"), ("xbee", "xbee")])
+def _tlog(path: Path) -> list[tuple[float, Frame]]:
+    """``(t_unix_s, frame)`` of every record of a tlog (8-byte big-endian µs, then the frame)."""
+    data, out, i = path.read_bytes(), [], 0
+    parser = FrameParser(datagram=True)
+    while i + 10 <= len(data):
+        (t_us,) = struct.unpack(">Q", data[i : i + 8])
+        j = i + 8
+        if data[j] == 0xFD:
+            n = 12 + data[j + 1] + (13 if data[j + 2] & 1 else 0)
+        else:
+            n = 8 + data[j + 1]
+        out += [(t_us * 1e-6, e) for e in parser.feed(data[j : j + n]) if isinstance(e, Frame)]
+        i = j + n
+    return out
+
+
+@pytest.mark.parametrize(
+    ("radio", "gcs_form"),
+    [("transparent", "serial"), ("sik", "serial"), ("sik-multipoint", "serial"), ("xbee", "xbee")],
+)
 def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
     tmp_path: Path, radio: str, gcs_form: str
 ) -> None:
+    sik = radio == "sik"
+    leg_m = 90.0 if sik else 30.0  # the SiK run's missions span its outage
     missions = []
     for s in BOATS:
         f = tmp_path / f"m{s}.toml"
-        f.write_text(leg_mission((0.0, 25.0 * s), (30.0, 25.0 * s), name=f"boat {s}"))
+        f.write_text(leg_mission((0.0, 25.0 * s), (leg_m, 25.0 * s), name=f"boat {s}"))
         missions += ["--mission", f"{s}:{f}"]
-    states, link_json = tmp_path / "states.jsonl", tmp_path / "link.json"
+    states, link_json, tlog = tmp_path / "states.jsonl", tmp_path / "link.json", tmp_path / "t.tlog"
     gcs_path = tmp_path / "gcs-radio"
     log = {name: tmp_path / f"{name}.log" for name in ("gcs", "link", "sim")}
+    outage = ["--outage", f"{OUTAGE_AT_S:g}:{OUTAGE_S:g}"] if sik else []
     with ProcessGroup() as group:
         link = group.start(
             "link",
@@ -59,6 +92,7 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
             "serial-pty",
             "--speed",
             str(SPEED),
+            *outage,
             "--json",
             "--stats-json",
             str(link_json),
@@ -68,6 +102,10 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         assert devices["radio"] == radio
         assert devices["gcs_side"] == str(gcs_path) and gcs_path.is_symlink()
         assert devices["boats_side"].startswith("/dev/pts/")
+
+        def link_s(t_unix: float) -> float:
+            return (t_unix - devices["started_unix"]) * SPEED
+
         gcs = group.start(
             "gcs",
             "--link",
@@ -75,6 +113,8 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
             "--no-zenoh",
             "--states-out",
             str(states),
+            "--tlog",
+            str(tlog),
             "--time-scale",
             str(SPEED),
             *missions,
@@ -107,15 +147,14 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         # and the fleet is heard again.
         wait_until(lambda: heard() == len(BOATS), "every boat heard", [link, gcs, sim])
         before = len(read_states(states))
+        unplugged = time.time()
         link.send_signal(signal.SIGUSR1)
-        t0 = time.monotonic()
         wait_until(lambda: "reopened" in log["gcs"].read_text(), "the GCS reopened", [gcs])
 
         def heard_again() -> bool:
             return {s["vessel"] for s in read_states(states)[before:]} == set(BOATS)
 
         wait_until(heard_again, "the fleet heard again", [link, gcs, sim], timeout_s=30)
-        heard_after_s = time.monotonic() - t0
         wait_until(finished, "the three missions finished", [link, gcs, sim], timeout_s=150)
         for p in (gcs, link, sim):
             p.send_signal(signal.SIGINT)  # the relay writes its report on the way out
@@ -123,24 +162,59 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
     report = json.loads(link_json.read_text())
     assert report["speed"] == SPEED and report["frames_sent"] > 0
     assert report["pty_replugs"] == 1
-    # the serial link polls the path after 0.5 s, then 1 s, 2 s: the fleet is back within 3 s
-    # (10 s allowed: a loaded machine delays every process)
-    assert heard_after_s < 10.0, f"fleet heard {heard_after_s:.1f} s after the replug"
-    print(f"fleet heard again {heard_after_s:.2f} s after the GCS's radio was replugged")
-    if radio == "sik":
+    # The boats' frames the GCS took, in link time: nothing from the replug until it reopens its
+    # device (it polls the path after 0.5 s wall), then every boat again, within 3 s of link time.
+    heard_at = [(link_s(t), f) for t, f in _tlog(tlog) if f.sysid in BOATS]
+    u = link_s(unplugged)
+    back = max(min(t for t, f in heard_at if t > u + 0.1 and f.sysid == s) for s in BOATS)
+    heard_after_s = back - u
+    assert heard_after_s < 3.0, f"fleet heard {heard_after_s:.1f} s of link time after the replug"
+    print(f"{radio}: fleet heard again {heard_after_s:.2f} s (link time) after the replug")
+    if sik:
         radios = report["per_radio"]
         # RADIO_STATUS to each host after the heartbeats its radio forwarded
         assert radios["gcs"]["radio_status"] > 0 and radios["boats"]["radio_status"] > 0
         assert report["serial_overflow_bytes"] == 0  # the buffer never overflowed
         assert radios["boats"]["high_water_bytes"] < 1850
-    else:
+        _outage_recovered(report, heard_at)
+    elif radio == "xbee":
         # the GCS spoke API frames: a transmit status for each of its requests
         assert report["tx_requests"] > 0 and report["api_bad"] == 0
         assert report["tx_status_ok"] + report["tx_status_failed"] == report["tx_requests"]
         assert report["rx_packets"] > 0
+    elif radio == "sik-multipoint":
+        assert report["unassigned"] == 0 and set(report["per_radio"]) >= {"node1", "gcs"}
     # The radio is no vessel: not in the states, never found (gcs.core.radio takes its reports).
     assert {s["vessel"] for s in read_states(states)} == set(BOATS)
     assert "vessel 51" not in log["gcs"].read_text()
+
+
+def _outage_recovered(report: dict, heard_at: list[tuple[float, Frame]]) -> None:
+    """The outage in the relay's report and in what the GCS heard (link time): nothing from the
+    boats inside it, then each boat within 2 cycles, its mission where it was or further on."""
+    assert report["outages_s"] == [[OUTAGE_AT_S, OUTAGE_AT_S + OUTAGE_S]]
+    assert report["dropped_outage"] > 0
+    a, b = OUTAGE_AT_S, OUTAGE_AT_S + OUTAGE_S
+    assert not [t for t, _ in heard_at if a + 0.2 < t < b]  # (what left the radio before: 0.2 s)
+    steps = CoreConfig().steps
+
+    def index(f: Frame) -> int | None:
+        if f.msgid != mav.MAVLINK_MSG_ID_OCEANO_TELEMETRY:
+            return None
+        status = tc.unpack(f.message.time_boot_ms, bytes(f.message.data), steps)[0]
+        return status.path[2] if status.path else None
+
+    for s in BOATS:
+        mine = [(t, index(f)) for t, f in heard_at if f.sysid == s]
+        last = [i for t, i in mine if t <= a + 0.2 and i is not None]
+        first = [(t, i) for t, i in mine if t >= b and i is not None]
+        assert last and first, f"boat {s}: no path progress either side of the outage"
+        t_back, i_back = first[0]
+        assert t_back - b <= 2 * CYCLE_S, f"boat {s} heard {t_back - b:.2f} s after the outage"
+        assert i_back >= last[-1]  # the mission went on where it was (it sailed on meanwhile)
+        later = [i for t, i in first if t <= t_back + 2 * CYCLE_S]
+        assert max(later) > last[-1], f"boat {s}: no progress within 2 cycles of the outage"
+        print(f"boat {s}: heard {t_back - b:.2f} s after the outage, index {last[-1]} -> {i_back}")
 
 
 def test_the_relay_on_two_ptys_carries_bytes_and_the_sik_radio_answers_heartbeats(
