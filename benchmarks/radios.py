@@ -19,6 +19,13 @@ assumes.
 
     python benchmarks/radios.py [--seconds 60] [--max-boats 16]
     python benchmarks/radios.py --gcs-view [--seconds 60]
+    python benchmarks/radios.py --boats-view [--seconds 60]
+
+``--boats-view``: the same run seen from the boats' radio on slow SiK settings, the boats beating
+under the plan for their radio's report (:mod:`simulator.vehicle.radioflow`: a HEARTBEAT every
+5 s, telemetry thinned on txbuf) or silent as before: the reports they heard, the slowdown they
+reached, the boats' radio's buffer high-water mark and overflow, samples fused, sub-waypoints
+reached and the GCS's rejoins (a beat taken for a request for a new slot: none).
 """
 
 from __future__ import annotations
@@ -144,26 +151,34 @@ def run(
     }
 
 
-def gcs_view(air_kbps: int, duty_pct: int, gated: bool, seconds: float) -> dict[str, Any]:
-    """The GCS core and three SITL boats (missions assigned after 20 s) over a SiK pair."""
+def gcs_view(
+    air_kbps: int, duty_pct: int, gated: bool, seconds: float, boats_beat: bool = True
+) -> dict[str, Any]:
+    """The GCS core and three SITL boats (missions assigned after 20 s) over a SiK pair;
+    ``boats_beat``: the boats beat for their radio's report under the plan (False: they never
+    do, ``radio_heartbeat_s=0``)."""
     from gcs.core import CoreConfig, GcsCore
     from gcs.sitl.harness import Harness
     from planner import bundled_mission_path, load_mission
     from simulator.fleet import SimFleet
     from simulator.radio.sik import SikLink
+    from simulator.vehicle import VehicleConfig
 
     mission = load_mission(bundled_mission_path())
     core = GcsCore(CoreConfig(origin=mission.origin))
     if not gated:
         core.transmitter.flow = None
     radio = SikLink(SikParams(air_rate_kbps=air_kbps, duty_cycle_pct=duty_pct), seed=1)
-    h = Harness(core, SimFleet(3, mission.origin, seed=1), radio, keep_states=False)
+    boats = VehicleConfig(radio_heartbeat_s=None if boats_beat else 0.0)
+    sim = SimFleet(3, mission.origin, seed=1, config=boats)
+    h = Harness(core, sim, radio, keep_states=False)
     h.run(20.0)
     for s in (1, 2, 3):
         request = {"verb": "assign", "sysid": s, "mission": str(bundled_mission_path())}
         core.command(request | {"offset_m": [0, 8 * (s - 1)], "start": True}, h.t_s)
     h.run(seconds)
     gcs_radio = radio.stats.as_dict()["per_radio"]["gcs"]
+    boats_radio = radio.stats.as_dict()["per_radio"]["boats"]
     heard = core.status(h.t_s)["radios"].get("0", {"radios": []})["radios"]
     return {
         "vessels": sorted(core.vessels),
@@ -174,6 +189,12 @@ def gcs_view(air_kbps: int, duty_pct: int, gated: bool, seconds: float) -> dict[
         "overflow": gcs_radio["overflow_bytes"],
         "uplink_bytes": core.stats["uplink_bytes"],
         "reached": sum(v.path.current_index for v in core.vessels.values() if v.path),
+        "boats_high_water": boats_radio["high_water_bytes"],
+        "boats_overflow": boats_radio["overflow_bytes"],
+        "boats_reports": min(c.telemetry.radio_reports for c in sim.cores),
+        "boats_slowdown_ms": max(c.telemetry.slowdown_ms for c in sim.cores),
+        "samples": sum(v.samples for v in core.vessels.values()),
+        "rejoins": core.stats.get("rejoins", 0),
     }
 
 
@@ -193,14 +214,36 @@ def main_gcs_view(seconds: float) -> None:
             )
 
 
+def main_boats_view(seconds: float) -> None:
+    print(f"== the boats' view: 3 SITL boats, missions, {seconds:.0f} s after 20 s of joining ==")
+    print(
+        f"{'radio':<22}{'boats':<8}{'reports':>8}{'slowdown':>10}{'high water':>12}"
+        f"{'overflow':>10}{'samples':>9}{'reached':>9}{'rejoins':>9}"
+    )
+    for duty in (8, 6, 5):
+        for beat in (True, False):
+            r = gcs_view(16, duty, True, seconds, boats_beat=beat)
+            print(
+                f"{f'sik 16 kbps, {duty} % duty':<22}{'beat' if beat else 'silent':<8}"
+                f"{r['boats_reports']:>8}{r['boats_slowdown_ms']:>8}ms{r['boats_high_water']:>10} B"
+                f"{r['boats_overflow']:>8} B{r['samples']:>9}{r['reached']:>9}{r['rejoins']:>9}"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--max-boats", type=int, default=16)
     ap.add_argument("--gcs-view", action="store_true", help="the GCS core and SITL boats over SiK")
+    ap.add_argument(
+        "--boats-view", action="store_true", help="the boats' radio: beating for its report or not"
+    )
     args = ap.parse_args()
     if args.gcs_view:
         main_gcs_view(args.seconds)
+        return
+    if args.boats_view:
+        main_boats_view(args.seconds)
         return
     cases = [
         ("transparent", "transparent", 16),

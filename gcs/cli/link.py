@@ -5,8 +5,8 @@ Each side is a UDP endpoint or a pty serial device (``serial-pty``: the GCS or t
 ``/dev/pts/N`` it prints with ``serial:/dev/pts/N:57600``, as a USB radio; ``serial-pty:PATH`` also
 links it at ``PATH``); the device names are printed one a line (``gcs-side DEVICE``, ``boats-side
 DEVICE``) on stdout, or as one JSON object with ``--json`` (with ``started_unix``, the UTC of link
-time 0); SIGUSR1 unplugs every pty side linked at
-a PATH and plugs a new one in there (a USB radio pulled out and put back). ``--radio`` picks the
+time 0, and ``max_frame_bytes``, the radio's packet); SIGUSR1 unplugs every pty side linked at a
+PATH and plugs a new one in there (a USB radio pulled out and put back). ``--radio`` picks the
 radio (see :mod:`simulator.radio`): ``transparent`` (the default, the channel below), ``sik`` (a SiK
 pair: ``--air-rate`` kbit/s apart from the serial baud, ``--ecc``, MAVLink framing, TDM,
 ``--duty-cycle``, ``--lbt-rssi``, its 1 850-byte buffer, RADIO_STATUS to each host after its
@@ -231,6 +231,7 @@ def run(args: argparse.Namespace) -> int:
     from gcs.sitl.relay import serve
     from simulator.errors import SimulatorError
     from simulator.radio import RadioParams, make_radio
+    from simulator.radio.profiles import max_frame_bytes
     from simulator.radio.sik import SikParams
     from simulator.radio.xbee import XBeeParams
     from simulator.radio_relay import stats_report
@@ -308,6 +309,7 @@ def run(args: argparse.Namespace) -> int:
             if args.json:  # started_unix: link time 0 (outages, statistics) as UTC
                 doc = {f"{side}_side": a for side, a in shown.items()}
                 doc |= {"radio": args.radio, "started_unix": started_unix}
+                doc["max_frame_bytes"] = max_frame_bytes(args.radio, args.ecc)
                 print(json.dumps(doc), flush=True)
             else:
                 for side in ("gcs", "boats"):

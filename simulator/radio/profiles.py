@@ -21,6 +21,18 @@ if TYPE_CHECKING:
     from simulator.radio.xbee import XBeeParams
 
 PROFILES = ("transparent", "sik", "sik-multipoint", "xbee")
+#: The longest frame each radio carries whole (B): a SiK packet's data (252 B on the air less its
+#: 2-byte trailer; 118 with Golay ECC), an XBee 900HP's payload. The GCS's ``[radio]
+#: max_frame_bytes`` and the boats' ``VehicleConfig.max_frame_bytes`` take these.
+MAX_FRAME_BYTES = {"sik": 250, "sik-multipoint": 250, "xbee": 256}
+SIK_ECC_FRAME_BYTES = 118
+
+
+def max_frame_bytes(profile: str, ecc: bool = False) -> int | None:
+    """The radio's packet (B) for ``profile`` (None: a transparent pipe has none)."""
+    if profile.startswith("sik") and ecc:
+        return SIK_ECC_FRAME_BYTES
+    return MAX_FRAME_BYTES.get(profile)
 
 
 class RadioModel(Protocol):
@@ -64,4 +76,11 @@ def make_radio(
     raise SimulatorParameterError(f"radio profile {profile!r}: one of {PROFILES}")
 
 
-__all__ = ["PROFILES", "RadioModel", "make_radio"]
+__all__ = [
+    "MAX_FRAME_BYTES",
+    "PROFILES",
+    "SIK_ECC_FRAME_BYTES",
+    "RadioModel",
+    "make_radio",
+    "max_frame_bytes",
+]
