@@ -184,6 +184,7 @@ def test_the_sik_radio_is_reported_never_a_vessel_and_its_buffer_never_fills(
                         s is not None
                         and sorted(v["vessel"] for v in s["vessels"]) == [1, 2, 3]
                         and s["radios"].get("0", {}).get("radios")
+                        and s["plans"].get("0", {}).get("vessels", 0) >= 3  # every boat joined
                     )
                     return s if ok else None
 
