@@ -545,3 +545,22 @@ def test_the_service_only_composes() -> None:
     assert 50 < lines <= 250, (
         f"{service.relative_to(REPO)}: {lines} lines (at most 250: one job, one module)"
     )
+
+
+#: The longest a module of ours may be (lines): past it a module holds more than one job.
+MAX_MODULE_LINES = 700
+
+
+def test_no_module_is_over_the_house_limit() -> None:
+    long = []
+    for package in PACKAGES:
+        for path in sorted((REPO / package).rglob("*.py")):
+            rel = path.relative_to(REPO).as_posix()
+            if rel.startswith("dialect/_generated/"):
+                continue
+            n = len(path.read_text(encoding="utf-8").splitlines())
+            if n > MAX_MODULE_LINES:
+                long.append(f"{rel}: {n} lines")
+    assert long == [], f"modules over {MAX_MODULE_LINES} lines (split them by job):\n" + "\n".join(
+        long
+    )

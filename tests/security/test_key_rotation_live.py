@@ -119,7 +119,9 @@ def test_keys_rotate_and_retire_on_sighup_while_a_boat_streams(tmp_path: Path) -
     assert held["previous_fleet"] is None and overlap_frames > 0
     assert status["refused"]["bad_signature"] == 0 and status["refused"]["replay"] == 0
     assert status["refused"]["future"] == 0 and [v["vessel"] for v in status["vessels"]] == [1]
-    (boat,) = json.loads(sim_log.read_text().strip().splitlines()[-1])["boats"]
+    # its exit summary: the last JSON line (its stop line comes after it)
+    summary = [ln for ln in sim_log.read_text().splitlines() if ln.startswith("{")][-1]
+    (boat,) = json.loads(summary)["boats"]
     assert boat["frames_in"] > 10
     assert (
         boat["rejected_bad_signature"] == 0

@@ -136,8 +136,13 @@ def test_a_holiday_in_an_exclusion_zone_s_margin_is_unreachable_counted_and_not_
     assert book.plan_infill(set()) is None
     s = book.infill_stats
     assert s["unreachable"] == 1 and s["unreachable_cells"] == 48 and s["lines"] == 0
-    assert book.complete  # nothing a boat can reach is left: reported, not retried
-    assert book.completion() == "complete: every line done"  # the margin's cells hold none back
+    # nothing a boat can reach is left: reported, not retried; the lines beside the zone cross
+    # the ring (their cells reach it), so its 48 holidays (2.8 %) stand above the 0.1 % bound:
+    # settled, and said to be not complete
+    assert book.settled and not book.complete
+    assert book.completion().endswith(
+        "above the 0.1 % bound; nothing a boat can reach is left to sail"
+    )
     assert book.remaining() is None and book.allocate({1: (-30.0, 10.0)}) == []
 
 
