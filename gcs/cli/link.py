@@ -271,16 +271,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"oceano link: {exc}", file=sys.stderr)
         return 2
 
+    from gcs.cli._stop import StopReason, stop_words
+
+    reason = StopReason()
+
     async def main() -> tuple:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                loop.add_signal_handler(sig, stop.set)
-            except (NotImplementedError, RuntimeError):
-                pass
-        if args.duration is not None:
-            loop.call_later(args.duration, stop.set)
+        reason.install(loop, stop.set, args.duration)
         replug = asyncio.Event()
         try:
             loop.add_signal_handler(signal.SIGUSR1, replug.set)
@@ -342,4 +340,10 @@ def run(args: argparse.Namespace) -> int:
         with open(args.stats_json, "w", encoding="utf-8") as fh:
             fh.write(text + "\n")
     print(text)
+    after = f"{elapsed:.0f} s ({elapsed * args.speed:.0f} s of link time)"
+    print(
+        f"oceano link: {stop_words(reason.why, [args.stats_json], after)}",
+        file=sys.stderr,
+        flush=True,
+    )
     return 0

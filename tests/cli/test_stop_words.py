@@ -266,3 +266,23 @@ def test_link_budget_prices_the_encoding_in_use_as_the_readme_says() -> None:
     assert said is not None and (int(said[1]), int(said[2])) == (12, 10)
     table = _run("link-budget")
     assert "in use: oceano_telemetry, 12 boats at 5 Hz" in table.stdout
+
+
+def test_link_says_why_it_stopped_and_names_its_report(tmp_path) -> None:
+    stats = tmp_path / "link.json"
+    out = _run(
+        "link",
+        "--boats-side",
+        "udpin:127.0.0.1:0",
+        "--gcs-side",
+        f"udpout:127.0.0.1:{free_udp_port()}",
+        "--duration",
+        "1",
+        "--stats-json",
+        str(stats),
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.splitlines()[-1] == (
+        f"oceano link: stopped at the end of --duration 1 s; wrote {stats}"
+    ), out.stderr
+    assert json.loads(stats.read_text())["frames_sent"] == 0
