@@ -257,3 +257,24 @@ async def first_value(agen, predicate=lambda v: True, timeout_s: float = 20.0):
         return await asyncio.wait_for(pick(), timeout_s)
     finally:
         await agen.aclose()
+
+
+def west_of_the_survey_area(path: Path, share: float = 0.5) -> Path:
+    """Write to ``path`` the bundled Limfjord survey area cut to its western ``share`` (by
+    longitude: the part nearest the boats' start), with its water and exclusion zones: a survey
+    of the same water in fewer lines, for the demo's e2e tests (``DemoConfig.area``)."""
+    import json
+
+    from shapely.geometry import box, mapping, shape
+
+    from planner.survey_io import resolve_area
+
+    src = resolve_area("limfjord")
+    doc = json.loads(src.read_text())
+    area = next(f for f in doc["features"] if f["properties"].get("role") == "area")
+    poly = shape(area["geometry"])
+    w, s, e, n = poly.bounds
+    area["geometry"] = mapping(poly.intersection(box(w, s, w + share * (e - w), n)))
+    doc["water_file"] = str(src.parent / doc["water_file"])
+    path.write_text(json.dumps(doc))
+    return path

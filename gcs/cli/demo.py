@@ -39,6 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         ),
     )
     parser.add_argument(
+        "--area",
+        metavar="NAME|FILE",
+        default="limfjord",
+        help="with --survey: the survey area, a bundled name or a GeoJSON file as oceano survey "
+        "takes (its area polygon and the water it names; default the bundled limfjord area)",
+    )
+    parser.add_argument(
         "--seabed",
         metavar="FILE",
         help="with --survey: the sea floor the boats' multibeams map, a GeoTIFF, netCDF-CF or XYZ "
@@ -320,6 +327,7 @@ def run(args: argparse.Namespace) -> int:
         boats=args.boats,
         survey=args.survey,
         seabed=args.seabed,
+        area=str(Path(args.area).resolve()) if Path(args.area).is_file() else args.area,
         loss=args.loss,
         speed=args.speed,
         duration_s=args.duration,

@@ -34,6 +34,9 @@ class DemoConfig:
     standard_boats: int = 0
     # The Limfjord survey area shared by the boats, the last one dropped (gcs.demo.survey).
     survey: bool = False
+    # The survey's area: a bundled name or a GeoJSON file (planner.survey_io: its area polygon and
+    # the water it names), in the bundled mission's frame; the Limfjord area by default.
+    area: str = "limfjord"
     # The sea floor under a survey's boats (oceano sim --seabed): a GeoTIFF, netCDF or XYZ file,
     # or None for the bundled synthetic Limfjord seabed; each boat carries a multibeam over it.
     seabed: str | None = None

@@ -69,7 +69,7 @@ def planning_swath_m(cfg: DemoConfig) -> tuple[float, float]:
     from .bathymetry import seabed_of
 
     origin = CoreConfig().origin  # the demo's GCS config keeps the core's origin
-    area = load_area("limfjord", origin).area
+    area = load_area(cfg.area, origin).area
     x0, y0, x1, y1 = area.bounds
     gx, gy = np.meshgrid(
         np.arange(x0, x1, PLANNING_STEP_M) + 0.5 * PLANNING_STEP_M,
@@ -94,7 +94,7 @@ def gcs_config_lines(cfg: DemoConfig) -> tuple[list[str], list[str]]:
         ['state_db = "gcs.db"'],
         [
             "[survey]",
-            'area = "limfjord"',
+            f"area = {json.dumps(str(cfg.area))}",
             f"vessels = [{vessels}]",
             f'id = "{SURVEY_ID}"',
             f"swath_m = {swath_m:.2f}",
