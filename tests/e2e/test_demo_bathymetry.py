@@ -20,7 +20,7 @@ from gcs.demo import DemoConfig, run_demo
 from gcs.demo.survey import read_book
 from planner import bundled_mission_path, load_mission
 from simulator.seabed import grid_of, limfjord_seabed, write_geotiff
-from tests.procs import free_tcp_port, west_of_the_survey_area
+from tests.procs import free_tcp_port
 
 pytestmark = pytest.mark.e2e
 
@@ -36,7 +36,6 @@ def test_the_survey_demo_charts_a_seabed_file_to_s44(tmp_path) -> None:
     cfg = DemoConfig(
         boats=4,
         survey=True,
-        area=str(west_of_the_survey_area(tmp_path / "west.geojson")),  # half the lines
         seabed=str(seabed_file),
         loss=0.05,
         speed=10.0,

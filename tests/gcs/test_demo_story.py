@@ -231,3 +231,20 @@ def test_the_console_loss_cell_shows_the_refused_frames_apart():
     assert "loss_% missed on the air (random and collided), /N refused" in table.splitlines()[0]
     (row,) = [line for line in table.splitlines() if line.split()[:1] == ["2"]]
     assert "6.2/3" in row.split()
+
+
+def test_a_survey_demo_on_another_area_plans_and_tells_the_gcs_that_area(tmp_path):
+    # oceano demo --survey --area FILE: the GCS's [survey] names the file, and the lines are
+    # spaced for the sonar over that area's seabed (its shallow quantile, not the whole area's)
+    from gcs.demo import DemoConfig
+    from gcs.demo.survey import gcs_config_lines, planning_swath_m
+    from tests.procs import west_of_the_survey_area
+
+    west = west_of_the_survey_area(tmp_path / "west.geojson")
+    cfg = DemoConfig(boats=4, survey=True, area=str(west), out=tmp_path)
+    _, table = gcs_config_lines(cfg)
+    assert f'area = "{west}"' in table
+    swath_m, depth_m = planning_swath_m(cfg)
+    full_swath_m, full_depth_m = planning_swath_m(DemoConfig(boats=4, survey=True, out=tmp_path))
+    assert 5.0 < swath_m < 60.0 and depth_m > 0.5
+    assert (swath_m, depth_m) != (full_swath_m, full_depth_m)
