@@ -18,7 +18,10 @@ demo). The blocks:
 - ``demo-run``: the command and the machine's clock (simulated s, wall s);
 - ``demo-rmse``: per boat the fused position RMSE, against the raw GNSS and the cross-track RMS;
 - ``demo-loss``: the radio's loss taken apart (:func:`gcs.demo.story.loss_figures`): lost at
-  random, collided, refused, and the loss the GCS sees per boat.
+  random, collided, refused, and the loss the GCS sees per boat;
+- ``link-budget``: what ``oceano link-budget --json`` (and ``--signed``) computes: how many boats
+  the encoding in use fits at 5 Hz in a 1 s cycle, and the encoding before it (no run needed: it
+  is refreshed with ``--from`` too).
 
 The rewriting (:func:`rewrite`) is pure text: tested in ``tests/gcs/test_refresh.py``.
 """
@@ -138,6 +141,35 @@ def demo_blocks(summary: dict, command: str = DEMO_COMMAND) -> dict[str, str]:
     return {"demo-run": run, "demo-rmse": rmse, "demo-loss": loss}
 
 
+def budget_block(plain: dict, signed: dict) -> str:
+    """The ``link-budget`` block's text from ``oceano link-budget --json`` and ``--signed``."""
+    use = plain["in_use"]
+    boats, sboats = plain["encodings"][use]["max_boats"], signed["encodings"][use]["max_boats"]
+    batch = plain["encodings"]["oceano_batch"]["max_boats"]
+    reserve, cycle = plain["link"]["uplink_reserve"], plain["link"]["cycle_s"]
+    return (
+        f"The encoding in use, `{use}` (OCEANO_TELEMETRY), is counted by the GCS's own link plan, "
+        f"slots and guards included: {boats} boats at 5 Hz in a {cycle:g} s cycle with the "
+        f"{100 * reserve:g} % uplink reserve ({sboats} signed); the other rows are streams priced "
+        f"without slots (OCEANO_SAMPLE_BATCH, the encoding before it: {batch}). Refreshed by "
+        f"`python benchmarks/refresh.py`."
+    )
+
+
+def _budget() -> str:
+    def run(*extra: str) -> dict:
+        out = subprocess.run(
+            [sys.executable, "-m", "gcs.cli", "link-budget", "--json", *extra],
+            cwd=REPO,
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        return json.loads(out.stdout)
+
+    return budget_block(run(), run("--signed"))
+
+
 def _run_demo(out: Path) -> dict:
     subprocess.run(
         [sys.executable, "-m", "gcs.cli", "demo", *DEMO_ARGS, "--out", str(out)]
@@ -166,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.src or args.out or Path(tmp) / "demo")
         summary = json.loads((out / "summary.json").read_text()) if args.src else _run_demo(out)
-        blocks = demo_blocks(summary)
+        blocks = demo_blocks(summary) | {"link-budget": _budget()}
         stale = []
         for doc in DOCS:
             text, changed = rewrite(doc.read_text(), blocks, str(doc.relative_to(REPO)))

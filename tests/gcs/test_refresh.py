@@ -97,3 +97,19 @@ def test_the_documents_hold_the_demo_blocks_once_each():
         names = refresh.blocks_in(doc.read_text())
         assert names.count("demo-rmse") == 1 and names.count("demo-loss") == 1, doc
         refresh.rewrite(doc.read_text(), {}, doc.name)  # well formed
+
+
+def test_the_readme_s_link_budget_is_what_the_command_computes_now():
+    # the block as the command computes it today: README's boats-on-a-channel cannot go stale
+    readme = refresh.DOCS[0].read_text()
+    assert refresh.blocks_in(readme).count("link-budget") == 1
+    _, stale = refresh.rewrite(readme, {"link-budget": refresh._budget()}, "README.md")
+    assert stale == [], "README's link budget is stale: python benchmarks/refresh.py"
+    plain = {
+        "in_use": "oceano_telemetry",
+        "link": {"uplink_reserve": 0.15, "cycle_s": 1.0},
+        "encodings": {"oceano_telemetry": {"max_boats": 7}, "oceano_batch": {"max_boats": 5}},
+    }
+    signed = {"encodings": {"oceano_telemetry": {"max_boats": 6}}}
+    text = refresh.budget_block(plain, signed)
+    assert "7 boats at 5 Hz in a 1 s cycle" in text and "(6 signed)" in text and ": 5)" in text
