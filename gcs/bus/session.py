@@ -4,12 +4,8 @@
 (one per vessel estimate, path change or link report); the bus adds the ``schema`` field,
 encodes JSON once and puts it on ``oceano/<fleet>/vessel/<vessel>/<kind>`` through a
 publisher declared once per key with congestion control *drop*, so a slow or stuck console
-costs the caller (the fusion loop) nothing. Publishers and liveliness tokens are declared on a
-thread of their own (:mod:`gcs.bus.declarer`: zenoh's cost of a declaration grows with the
-entities declared, and a fleet found at once made the loop wait for thousands of them), the
-publishers of a network's every system id as soon as its first vessel is heard. The latest
-payload of every key is kept and served by queryables, so a console that joins late gets the
-whole fleet with one ``get``.
+costs the caller (the fusion loop) nothing. The latest payload of every key is kept and
+served by queryables, so a console that joins late gets the whole fleet with one ``get``.
 A liveliness token per vessel (``.../alive``) tells consoles which vessels the GCS considers
 present. Operator commands arrive as queries on ``oceano/<fleet>/command`` and are answered
 with a JSON envelope (:mod:`gcs.bus.payloads`). Zenoh runs queryable callbacks (and so the
@@ -27,10 +23,7 @@ from typing import Any
 
 import zenoh
 
-from ..errors import VesselIdError
-from ..vessel_id import MAX_SYSID, network_of, vessel_id
 from .config import BusConfig, split_endpoint, zenoh_reason
-from .declarer import Declarer, PublisherSlot
 from .errors import (
     BusClosedError,
     BusError,
@@ -48,10 +41,6 @@ from .payloads import (
     encode_payload,
     error_envelope,
 )
-
-#: The kinds whose publishers are declared ahead, for every system id of a network heard of: the
-#: ones every vessel puts from the moment it is found.
-PREPARED = ("state", "link")
 
 #: What :meth:`FleetBus.serve_commands` calls: the decoded command in, the result dict out.
 CommandHandler = Callable[[dict], Mapping[str, Any]]
@@ -78,10 +67,6 @@ class BusStats:
     #: ``MAX_COMMAND_DEPTH``.
     commands_refused: int = 0
     alive_tokens: int = 0
-    #: Per-vessel zenoh entities (publishers, tokens) declared, all on the declarer's thread.
-    declared: int = 0
-    #: Puts that came before their key's publisher was declared (through the session).
-    puts_undeclared: int = 0
     #: Sessions (logins) the login gate let through and refused (:class:`gcs.bus.gate.GateStats`).
     sessions_admitted: int = 0
     sessions_refused_rate: int = 0
@@ -90,15 +75,14 @@ class BusStats:
 
 
 class _Slot:
-    """One vessel key: its publisher (declared by the :class:`Declarer`) and the latest payload
-    (for the queryable)."""
+    """One vessel key: its publisher and the latest payload (for the queryable)."""
 
     __slots__ = ("key", "key_expr", "latest", "publisher")
 
-    def __init__(self, key: str) -> None:
+    def __init__(self, key: str, publisher: zenoh.Publisher) -> None:
         self.key = key
         self.key_expr = zenoh.KeyExpr(key)
-        self.publisher = PublisherSlot(key)
+        self.publisher = publisher
         # (json bytes, zenoh timestamp), replaced as one tuple so readers on zenoh
         # threads never see a payload paired with another payload's timestamp.
         self.latest: tuple[bytes, zenoh.Timestamp] | None = None
@@ -124,8 +108,7 @@ class FleetBus:
         self._closed = False
         self._lock = threading.Lock()
         self._slots: dict[tuple[str, int], _Slot] = {}
-        self._declarer: Declarer | None = None  # made with the session
-        self._networks: set[int] = set()  # whose vessels' publishers were asked for
+        self._tokens: dict[int, zenoh.LivelinessToken] = {}
         self._queryables: list[zenoh.Queryable] = []
         self._command_queryables: list[zenoh.Queryable] = []
         self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
@@ -174,7 +157,6 @@ class FleetBus:
                 f"connect={list(c.connect)}): {reason}"
             ) from exc
         self._session = session
-        self._declarer = Declarer(session, self._declared)
         try:
             for gate in self._gates:  # once zenoh listens behind them: no session admitted in vain
                 gate.open()
@@ -226,13 +208,12 @@ class FleetBus:
             return
         self._closed = True
         session, self._session = self._session, None
-        declarer, self._declarer = self._declarer, None
-        tokens = declarer.close() if declarer is not None else []
         with self._lock:
+            tokens = list(self._tokens.values())
+            self._tokens.clear()
             slots = list(self._slots.values())
             self._slots.clear()
-        publishers = [p for p in (s.publisher.publisher for s in slots) if p is not None]
-        entities = tokens + publishers + self._queryables
+        entities = tokens + [s.publisher for s in slots] + self._queryables
         entities += self._command_queryables
         self._queryables = []
         self._command_queryables = []
@@ -291,7 +272,7 @@ class FleetBus:
             raise BusKeyError(f"kind={kind!r}: must be one of {KINDS}")
         slot = self._slots.get((kind, vessel))
         if slot is None:
-            slot = self._slot(kind, vessel)
+            slot = self._slot(session, kind, vessel)
         data, replaced = encode_payload(kind, payload)
         previous = slot.latest
         if kind == "path" and previous is not None and previous[0] == data:
@@ -300,26 +281,14 @@ class FleetBus:
             return False
         stamp = session.new_timestamp()
         slot.latest = (data, stamp)
-        publisher = slot.publisher.publisher
         try:
-            if publisher is not None:
-                publisher.put(data, timestamp=stamp)
-            else:  # its publisher is on its way (gcs.bus.declarer)
-                session.put(
-                    slot.key_expr,
-                    data,
-                    encoding=zenoh.Encoding.APPLICATION_JSON,
-                    congestion_control=zenoh.CongestionControl.DROP,
-                    timestamp=stamp,
-                )
+            slot.publisher.put(data, timestamp=stamp)
         except Exception as exc:
             if self._closed:
                 raise BusClosedError(f"FleetBus for fleet {self.fleet!r} is closed") from exc
             raise BusError(f"put on {slot.key}: {exc}") from exc
         with self._lock:
             self._counts[f"puts_{kind}"] += 1
-            if publisher is None:
-                self._counts["puts_undeclared"] += 1
             if replaced:
                 self._counts["nonfinite_replaced"] += 1
         return True
@@ -364,54 +333,18 @@ class FleetBus:
         with self._lock:
             self._counts["puts_radio"] += 1
 
-    def _slot(self, kind: str, vessel: int) -> _Slot:
-        """The slot of one key, made on first use: its publisher asked of the declarer."""
-        if kind in PREPARED:
-            self._prepare(vessel)
+    def _slot(self, session: zenoh.Session, kind: str, vessel: int) -> _Slot:
+        key = self.key(vessel, kind)
         with self._lock:
             slot = self._slots.get((kind, vessel))
-            if slot is not None:
-                return slot
-            slot = self._slots[(kind, vessel)] = _Slot(self.key(vessel, kind))
-        if self._declarer is not None:
-            self._declarer.want_publisher(slot.publisher)
+            if slot is None:
+                publisher = session.declare_publisher(
+                    key,
+                    encoding=zenoh.Encoding.APPLICATION_JSON,
+                    congestion_control=zenoh.CongestionControl.DROP,
+                )
+                slot = self._slots[(kind, vessel)] = _Slot(key, publisher)
         return slot
-
-    def _prepare(self, vessel: int) -> None:
-        """The first vessel heard of a network: the ``state`` and ``link`` publishers of every
-        system id of that network asked for now, in system id order. A network's boats are
-        switched on together and found within a second, each state put right after its vessel
-        is found: its publisher is then declared already, where one asked for on its first put
-        would leave that put to go through the session (whose route zenoh computes against every
-        entity declared: ~100-250 µs with a thousand vessels, what a declaration costs)."""
-        try:
-            network = network_of(vessel)
-        except VesselIdError:
-            return
-        with self._lock:
-            if network in self._networks:
-                return
-            self._networks.add(network)
-            fresh = []
-            for sysid in range(1, MAX_SYSID + 1):
-                for kind in PREPARED:
-                    key = (kind, vessel_id(network, sysid))
-                    if key not in self._slots:
-                        slot = self._slots[key] = _Slot(self.key(key[1], kind))
-                        fresh.append(slot)
-        if self._declarer is not None:
-            for slot in fresh:
-                self._declarer.want_publisher(slot.publisher)
-
-    def _declared(self) -> None:
-        with self._lock:
-            self._counts["declared"] += 1
-
-    def settle(self, timeout_s: float = 10.0) -> bool:
-        """Wait until every publisher and token asked for is declared (or withdrawn); whether
-        that happened within ``timeout_s``. The puts and tokens do not need it: for a test, a
-        benchmark, or a caller about to count tokens."""
-        return self._declarer is None or self._declarer.idle(timeout_s)
 
     def latest(self, vessel: int, kind: str) -> dict | None:
         """The last payload put for one vessel and kind, decoded; None if none yet."""
@@ -427,9 +360,8 @@ class FleetBus:
             slots = [
                 self._slots.pop((kind, vessel)) for kind in KINDS if (kind, vessel) in self._slots
             ]
-        if self._declarer is not None:
-            for slot in slots:
-                self._declarer.drop_publisher(slot.publisher)
+        for slot in slots:
+            slot.publisher.undeclare()
 
     def _on_query(self, kind: str, query: zenoh.Query) -> None:
         # Runs on a zenoh thread. Any exception here would only be logged by zenoh, and
@@ -461,26 +393,25 @@ class FleetBus:
     # -- liveliness -----------------------------------------------------------------
 
     def declare_alive(self, vessel: int) -> None:
-        """Declare ``vessel/<vessel>/alive`` (the vessel was found). Idempotent.
-
-        Returns at once: the declarer declares the token, after the publishers of the vessel's
-        ``state`` and ``link`` (see :meth:`_prepare`)."""
-        self._require_open()
-        assert self._declarer is not None
-        if vessel not in self._declarer.alive():
-            for kind in PREPARED:
-                self._slot(kind, vessel)
-        self._declarer.want_token(vessel, self.key(vessel, ALIVE))
+        """Declare ``vessel/<vessel>/alive`` (the vessel was found). Idempotent."""
+        session = self._require_open()
+        key = self.key(vessel, ALIVE)
+        with self._lock:
+            if vessel in self._tokens:
+                return
+            self._tokens[vessel] = session.liveliness().declare_token(key)
 
     def undeclare_alive(self, vessel: int) -> None:
         """Withdraw ``vessel/<vessel>/alive`` (the vessel was declared lost). Idempotent."""
-        if self._declarer is not None:
-            self._declarer.want_token(vessel, None)
+        with self._lock:
+            token = self._tokens.pop(vessel, None)
+        if token is not None:
+            token.undeclare()
 
     def alive(self) -> tuple[int, ...]:
-        """Vessel ids whose liveliness token is declared (or on its way: see :meth:`settle`),
-        ascending."""
-        return () if self._declarer is None else self._declarer.alive()
+        """Vessel ids whose liveliness token is declared, ascending."""
+        with self._lock:
+            return tuple(sorted(self._tokens))
 
     # -- operator commands -----------------------------------------------------------
 
@@ -574,7 +505,7 @@ class FleetBus:
         """A consistent snapshot of the counters."""
         with self._lock:
             counts = dict(self._counts)
-            counts["alive_tokens"] = len(self.alive())
+            counts["alive_tokens"] = len(self._tokens)
         for gate in self._gates:
             for name, value in vars(gate.stats()).items():
                 counts[name] += value
