@@ -299,28 +299,20 @@ class FleetBus:
         from .keys import survey_key
         from .payloads import encode_survey_payload
 
-        session = self._require_open()
         key = survey_key(self.fleet, survey_id, kind)
-        data = encode_survey_payload(kind, payload)
-        try:
-            session.put(
-                key,
-                data,
-                encoding=zenoh.Encoding.APPLICATION_JSON,
-                congestion_control=zenoh.CongestionControl.DROP,
-            )
-        except Exception as exc:
-            raise BusError(f"put on {key}: {exc}") from exc
-        with self._lock:
-            self._counts["puts_survey"] += 1
+        self._put_json(key, encode_survey_payload(kind, payload), "puts_survey")
 
     def put_radio(self, network: int, payload: Mapping[str, Any]) -> None:
         """Put a radio's report (``oceano.radio/1``) on ``network/<n>/radio``."""
         from .keys import network_key
 
-        session = self._require_open()
-        key = network_key(self.fleet, network)
         data, _ = encode_payload("radio", payload)
+        self._put_json(network_key(self.fleet, network), data, "puts_radio")
+
+    def _put_json(self, key: str, data: bytes, counter: str) -> None:
+        """One JSON put on ``key`` through the session (a key without a publisher of its own:
+        surveys and radios put seldom), counted in ``counter``."""
+        session = self._require_open()
         try:
             session.put(
                 key,
@@ -331,7 +323,7 @@ class FleetBus:
         except Exception as exc:
             raise BusError(f"put on {key}: {exc}") from exc
         with self._lock:
-            self._counts["puts_radio"] += 1
+            self._counts[counter] += 1
 
     def _slot(self, session: zenoh.Session, kind: str, vessel: int) -> _Slot:
         key = self.key(vessel, kind)
