@@ -278,3 +278,14 @@ def west_of_the_survey_area(path: Path, share: float = 0.5) -> Path:
     doc["water_file"] = str(src.parent / doc["water_file"])
     path.write_text(json.dumps(doc))
     return path
+
+
+def pty_devices(log: Path) -> dict | None:
+    """The device names ``oceano link --json`` printed to ``log`` (its first JSON line naming the
+    radio: ``gcs_side``, ``boats_side``, ``started_unix``...), or None before it has."""
+    import json
+
+    for line in log.read_text().splitlines() if log.exists() else []:
+        if line.startswith("{") and '"radio"' in line:
+            return json.loads(line)
+    return None

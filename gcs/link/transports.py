@@ -209,6 +209,7 @@ class SerialLink:
         self.tx_bytes = 0
         self.errors = 0
         self.reconnects = 0
+        self.reopen_failures = 0  # the path tried while the device was away, in vain
         self.last_error: str | None = None
 
     async def open(self) -> SerialLink:
@@ -235,7 +236,7 @@ class SerialLink:
         return self._port is not None
 
     def health(self) -> dict[str, Any]:
-        return _health(self)
+        return {**_health(self), "reopen_failures": self.reopen_failures}
 
     def _readable(self) -> None:
         try:
@@ -268,6 +269,7 @@ class SerialLink:
                     self._open_port()
                 except (OSError, ValueError) as exc:
                     self.last_error = str(exc)
+                    self.reopen_failures += 1
                     continue
                 self.reconnects += 1
                 log.warning("link %s: reopened", self.url)

@@ -28,7 +28,14 @@ from dialect.stream import Encoder, Frame, FrameParser
 from gcs.core import CoreConfig
 from gcs.sitl.relay import serve
 from simulator.radio.sik import SikLink, SikParams
-from tests.procs import ProcessGroup, leg_mission, read_states, wait_until, wait_until_async
+from tests.procs import (
+    ProcessGroup,
+    leg_mission,
+    pty_devices,
+    read_states,
+    wait_until,
+    wait_until_async,
+)
 
 pytestmark = pytest.mark.e2e
 
@@ -38,13 +45,6 @@ CYCLE_S = 1.0  # the link plan's cycle (the GCS's default)
 #: SiK: the link drops both ways for OUTAGE_S from OUTAGE_AT_S of link time, mid-mission (the boats
 #: are heard from ~15 s and sail 90 m legs, ~50 s).
 OUTAGE_AT_S, OUTAGE_S = 45.0, 6.0
-
-
-def _devices(log: Path) -> dict | None:
-    for line in log.read_text().splitlines() if log.exists() else []:
-        if line.startswith("{") and '"radio"' in line:
-            return json.loads(line)
-    return None
 
 
 def _tlog(path: Path) -> list[tuple[float, Frame]]:
@@ -98,7 +98,7 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
             str(link_json),
             log=log["link"],
         )
-        devices = wait_until(lambda: _devices(log["link"]), "the ptys", [link], timeout_s=30)
+        devices = wait_until(lambda: pty_devices(log["link"]), "the ptys", [link], timeout_s=30)
         assert devices["radio"] == radio
         assert devices["gcs_side"] == str(gcs_path) and gcs_path.is_symlink()
         assert devices["boats_side"].startswith("/dev/pts/")

@@ -26,6 +26,7 @@ from tests.procs import (
     free_tcp_port,
     free_udp_port,
     leg_mission,
+    pty_devices,
     read_states,
     wait_until,
 )
@@ -91,13 +92,6 @@ def _item(seq: int, east_m: float, north_m: float) -> object:
     )
 
 
-def _devices(log: Path) -> dict | None:
-    for line in log.read_text().splitlines() if log.exists() else []:
-        if line.startswith("{") and '"radio"' in line:
-            return json.loads(line)
-    return None
-
-
 def test_the_sik_radio_is_reported_never_a_vessel_and_its_buffer_never_fills(
     tmp_path: Path,
 ) -> None:
@@ -127,7 +121,7 @@ def test_the_sik_radio_is_reported_never_a_vessel_and_its_buffer_never_fills(
             str(link_json),
             log=log["link"],
         )
-        devices = wait_until(lambda: _devices(log["link"]), "the ptys", [link], timeout_s=30)
+        devices = wait_until(lambda: pty_devices(log["link"]), "the ptys", [link], timeout_s=30)
         gcs = group.start(
             "gcs",
             "--link",

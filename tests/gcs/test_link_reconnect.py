@@ -107,8 +107,10 @@ def test_a_pty_closed_and_reopened_is_reopened_by_the_serial_link(tmp_path: Path
             first.close()  # unplugged: the device and its name go
             await wait_until_async(lambda: not link.connected, "the link saw the device go")
             assert link.errors >= 1 and link.last_error and not link.send(b"lost")
-            await asyncio.sleep(0.3)  # the path is polled, in vain, while nothing is there
+            # the path is polled, in vain, while nothing is there
+            await wait_until_async(lambda: link.reopen_failures >= 3, "three polls in vain")
             assert not link.connected and link.reconnects == 0
+            assert link.health()["reopen_failures"] >= 3
             second = open_pty(path)  # plugged in again (most likely another /dev/pts/N)
             await wait_until_async(lambda: link.connected, "the link reopened the device")
             _write_master(second, _heartbeat(enc))
