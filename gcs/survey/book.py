@@ -57,6 +57,14 @@ survey's :class:`~gcs.survey.grid.LiveGrid`), and an S-44 order that asks for fu
 
 A survey without a sounding (stock boats without a sonar) keeps the track-based coverage above.
 
+**Shoals** (:mod:`gcs.survey.shoals`, with :attr:`SurveyBook.min_depth_m` set): the grid's cells
+too shallow for the boats, grown by a clearance, are land to every plan. What is left is cut at
+them (each piece a line ``<id>/<k>``, pieces too short or out of every boat's reach dropped and
+noticed, ``book.guard``), and transits keep to the water less that land. :meth:`replan` plans
+one boat's own work again round them (the keel watch held it ahead of one): the lines it holds
+that are not done (untouched ones whole, else their holidays) and its running infill lines
+(given again as new ones), the other boats' routes and lines untouched.
+
 **Where it lives.** This module is the book's decisions: allocation and reallocation, which
 holidays are infilled, progress and the completion rule. What was sailed (tracks, footprint,
 grid, the lines' states and the coverage figures) is kept by its collaborator
@@ -99,6 +107,7 @@ from .infill import (
     sailable_spans,
 )
 from .s44 import s44_order
+from .shoals import ShoalGuard, Shoals
 
 #: Sub-lines re-queued keep this clearance from the shore and exclusion zones (half the planner's
 #: default: what the first plan's lines may reach), m.
@@ -143,6 +152,7 @@ class SurveyBook:
         limits: VehicleLimits = VehicleLimits(),
         order: str = "1a",
         target_coverage: float = 0.99,
+        min_depth_m: float | None = None,
     ) -> None:
         if not survey_id or len(survey_id) > 64 or any(c in survey_id for c in "/*$?#"):
             raise SurveyError(f"survey id {survey_id!r}: 1..64 characters, none of '/*$?#'")
@@ -175,19 +185,17 @@ class SurveyBook:
         self._transit_water = water.buffer(-(TRANSIT_CLEARANCE_M + 1.0))
         #: Infill lines given (ids ``i001``...): owner, order, state ``running`` or ``done``.
         self.infill: dict[str, Line] = {}
-        self.infill_stats: dict[str, float] = {
-            "rounds": 0,
-            "lines": 0,
-            "length_m": 0.0,
-            "too_small": 0,
-            "too_small_cells": 0,
-            "unreachable": 0,
-            "unreachable_cells": 0,
-            "abandoned_cells": 0,
-        }
+        self.infill_stats: dict[str, float] = dict.fromkeys(
+            ("rounds", "lines", "too_small", "too_small_cells", "unreachable"), 0
+        )
+        self.infill_stats.update(length_m=0.0, unreachable_cells=0, abandoned_cells=0)
         #: Cell ``(i, j)`` → the rounds of infill given over it.
         self.infill_tries: dict[tuple[int, int], int] = {}
         self._planned: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # plan id -> its cells
+        #: The boats' under-keel limit (m; None: no shoal kept clear): the grid's cells shallower
+        #: (and a margin) are land to every plan (:mod:`gcs.survey.shoals`).
+        self.min_depth_m = min_depth_m
+        self.guard = ShoalGuard(survey_id)  # what it knows of them, what they cut off
 
     # ------------------------------------------------------------- what was sailed
     # SurveyCoverage keeps it (gcs.survey.coverage); the book reads and feeds it through these.
@@ -254,17 +262,38 @@ class SurveyBook:
         """Uncovered parts of the area larger than ``min_m2``: :meth:`SurveyCoverage.holidays`."""
         return self.cover.holidays(min_m2)
 
+    # ------------------------------------------------------------- shoals
+    def shoals(self) -> Shoals:
+        """The grid's cells too shallow for :attr:`min_depth_m` (:class:`ShoalGuard`)."""
+        return self.guard.shoals(self.grid, self.min_depth_m)
+
+    def safe_water(self) -> Region | Polygon:
+        """The water less the shoals' land: where every plan's transits keep to."""
+        return self.guard.safe_water(self.water, self.grid, self.min_depth_m)
+
+    def _cut(self, left: SurveyLines | None, starts=None) -> SurveyLines | None:
+        """``left`` cut at the shoals (:meth:`ShoalGuard.cut`) for boats at ``starts`` (m)."""
+        if starts is None:
+            starts = [self.position[v] for v in sorted(self.boats) if v in self.position]
+        return self.guard.cut(
+            left, self.grid, self.min_depth_m, self.water, run_out_m(self.limits), starts
+        )
+
     # ------------------------------------------------------------- allocation
     def remaining(self) -> SurveyLines | None:
         """What is left to sail: pending lines whole, the holidays of partial ones as sub-lines
         (ids ``<line>/<k>``); with the grid deciding, infill over the holidays instead
-        (:meth:`plan_infill`, ids ``h<k>``); None when nothing is left."""
+        (:meth:`plan_infill`, ids ``h<k>``); None when nothing is left. Cut at the shoals
+        (:meth:`_cut`)."""
         if self.by_data:
             return self._remaining_by_data()
+        return self._cut(self._remaining_by_track())
+
+    def _remaining_by_track(self, vessel: int | None = None) -> SurveyLines | None:
         ids, xy, rows = [], [], []
         for i, lid in enumerate(self.lines.ids):
             ln = self.book[lid]
-            if ln.state == "done":
+            if ln.state == "done" or (vessel is not None and ln.vessel != vessel):
                 continue
             length = float(np.hypot(*(ln.xy_m[1] - ln.xy_m[0])))
             whole = (
@@ -313,11 +342,9 @@ class SurveyBook:
             if self.book[lid].state != "done" and self.book[lid].covered <= 0.01
         ]
         infill = self.plan_infill(set(), skip=[self.lines.ids[i] for i in whole], cap=None)
-        if not whole and infill is None:
-            return None
-        part = self.lines.subset(whole)
-        if infill is None:
-            return part
+        part = self._cut(self.lines.subset(whole)) if whole else None
+        if part is None or infill is None:
+            return part or infill
         return SurveyLines(
             part.ids + infill.ids,
             np.concatenate([part.xy_m.reshape(-1, 2, 2), infill.xy_m]),
@@ -388,14 +415,19 @@ class SurveyBook:
         # rows by the band they lie in (whole spacings across): lines of one band are one row of
         # the planner's boustrophedon, sailed along it, never a U-turn between two 2 m apart
         across = np.round((a.mean(axis=1) @ np.array([-u[1], u[0]])) / self.lines.spacing_m)
-        return SurveyLines(
-            tuple(ids),
-            a,
-            across,
-            self.lines.swath_m,
-            self.lines.spacing_m,
-            self.lines.heading_rad,
+        sl = self._cut(
+            SurveyLines(
+                tuple(ids),
+                a,
+                across,
+                self.lines.swath_m,
+                self.lines.spacing_m,
+                self.lines.heading_rad,
+            )
         )
+        if sl is not None:  # a cut infill line's pieces infill its cells
+            self._planned = {lid: planned[lid.split("/")[0]] for lid in sl.ids}
+        return sl
 
     def allocate_infill(
         self, boats: Mapping[int, tuple[float, ...]], busy: set[int]
@@ -417,40 +449,56 @@ class SurveyBook:
         left = self.plan_infill(set(busy) - set(boats), cap=MAX_INFILL_LINES_PER_BOAT * len(boats))
         if left is None:
             return []
-        out = self._book_plan(left, self._route(left, boats))
+        plan = self._route(left, boats)
+        if plan is None:
+            return []
+        out = self._book_plan(plan)
         self.infill_stats["rounds"] += 1
         self.boats |= {a.vessel for a in out}
         return out
 
-    def _route(self, left: SurveyLines, boats: Mapping[int, tuple[float, ...]]) -> SurveyPlan:
-        """``left`` allocated to ``boats`` by the planner, nothing of the book changed. A boat
-        outside the water the planner transits in (at the end of a line by the shore, in its
-        run-out) starts from the nearest point inside it: it goes there first."""
+    def _route(
+        self, left: SurveyLines, boats: Mapping[int, tuple[float, ...]]
+    ) -> SurveyPlan | None:
+        """``left`` allocated to ``boats`` by the planner, nothing of the book changed (None:
+        nothing of it these boats can reach round the shoals). A boat outside the water the
+        planner transits in (at the end of a line by the shore, in its run-out, by a shoal)
+        starts from the nearest point inside it: it goes there first. Transits keep to the
+        water less the shoals' land (:meth:`safe_water`)."""
         from planner.errors import PlannerError
 
+        sea = self.safe_water()
+        # (as _transit_water: the planner's clearance and 1 m, here from the shoals too)
+        start_water = self._transit_water if sea is self.water else sea.buffer(-3.0)
         fleet = []
         for v, p in sorted(boats.items()):
             x, y = float(p[0]), float(p[1])
-            if not shapely.contains_xy(self._transit_water, x, y):
-                _, q = shapely.ops.nearest_points(shapely.Point(x, y), self._transit_water)
+            if not shapely.contains_xy(start_water, x, y):
+                _, q = shapely.ops.nearest_points(shapely.Point(x, y), start_water)
                 x, y = float(q.x), float(q.y)
             fleet.append(Boat(v, (x, y), self.limits, float(p[2]) if len(p) > 2 else None))
+        if sea is not self.water:
+            cut = self._cut(left, [b.xy_m for b in fleet])
+            if cut is None:
+                return None
+            left = cut
         try:
-            return allocate(left, fleet, self.water)
+            return allocate(left, fleet, sea)
         except PlannerError as exc:
             first = exc
         # a boat's heading can leave no room to turn onto what is near it (a short first leg):
         # planned from its position alone, the route leaves on the bearing to its first waypoint
         try:
-            return allocate(left, [replace(b, heading_rad=None) for b in fleet], self.water)
+            return allocate(left, [replace(b, heading_rad=None) for b in fleet], sea)
         except PlannerError:
             raise SurveyError(
                 f"survey {self.survey_id}: cannot plan what is left: {first}"
             ) from first
 
-    def _book_plan(self, left: SurveyLines, plan: SurveyPlan) -> list[Assignment]:
+    def _book_plan(self, plan: SurveyPlan) -> list[Assignment]:
         """The planner's ``plan`` of ``left`` into the book: owners, and infill ids (``h<k>``)
         as infill lines of the book (``i<n>``), each of their cells counted once more tried."""
+        left = plan.lines  # what was planned: less what the shoals cut off
         out = []
         tried: set[tuple[int, int]] = set()  # a cell counts one try a round, however many rows
         for b in plan.boats:
@@ -507,11 +555,41 @@ class SurveyBook:
         self.boats = set(boats)
         if left is None or plan is None:
             return []
-        out = self._book_plan(left, plan)
+        out = self._book_plan(plan)
         # with the grid deciding, a boat given nothing now stays: it is asked for infill when
         # the busy boats free the cells they hold
         self.boats = set(boats) if self.by_data else {a.vessel for a in out}
         return out
+
+    def replan(self, vid: int, position: tuple[float, ...]) -> list[Assignment]:
+        """Boat ``vid``'s own work left, planned again from ``position`` (as :meth:`allocate`'s)
+        round the shoals known now (module docstring); [] when nothing it can reach is left.
+
+        Raises
+        ------
+        SurveyError
+            The planner cannot plan the route (its message); nothing of the book changed.
+        """
+        own = self._remaining_by_track(vessel=vid) or self.lines.subset([])
+        fill = sorted(
+            (ln for ln in self.infill.values() if ln.vessel == vid and ln.state == "running"),
+            key=lambda ln: ln.order,
+        )
+        h, sp = self.lines.heading_rad, self.lines.spacing_m
+        a = np.asarray([ln.xy_m for ln in fill], float).reshape(-1, 2, 2)
+        across = np.round((a.mean(axis=1) @ np.array([-math.sin(h), math.cos(h)])) / sp)
+        ids = own.ids + tuple(f"f{k + 1}" for k in range(len(fill)))
+        xy, rows = np.concatenate([own.xy_m, a]), np.concatenate([own.row, across])
+        both = SurveyLines(ids, xy, rows, self.lines.swath_m, sp, h) if ids else None
+        left = self._cut(both, [tuple(position[:2])])
+        plan = None if left is None else self._route(left, {vid: position})
+        if plan is None:
+            return []
+        for ln in fill:  # given again below as what is left of them
+            ln.state = "done"
+        no_cells = (np.empty(0, np.int64), np.empty(0, np.int64))  # no new try of their cells
+        self._planned = {lid: no_cells for lid in plan.lines.ids if lid.startswith("f")}
+        return self._book_plan(plan)
 
     def lines_of(self, vid: int) -> list[str]:
         """Line ids (not done) that boat ``vid`` holds, in its order."""

@@ -88,6 +88,9 @@ class DeskConfig:
     #: Under-keel safety (:mod:`gcs.survey.keel`): a survey boat whose nadir depth, or the grid on
     #: its path ahead, is shallower than this is held and an alert raised (m; None: no check).
     min_depth_m: float | None = None
+    #: A boat the keel watch holds for shoal water on its path ahead gets its own work replanned
+    #: round the shoals the grid knows (:meth:`SurveyBook.replan`) instead of staying held.
+    keel_replan: bool = True
 
     def __post_init__(self) -> None:
         if self.min_depth_m is not None and not (
@@ -278,9 +281,10 @@ class SurveyDesk:
         """Hold each of ``book``'s boats whose path ahead crosses water its grid says is too
         shallow."""
         grid = book.grid
+        book.min_depth_m = self.config.min_depth_m  # the plans keep clear of the shoals too
         if grid is None or self.config.min_depth_m is None:
             return []
-        out: list = []
+        out: list = [Notice("warning", n.text()) for n in book.guard.take_notices()]
         for vid in sorted(book.boats):
             self.keel.min_depth_m.setdefault(vid, self.config.min_depth_m)
             v = self.core.vessels.get(vid)
@@ -300,7 +304,31 @@ class SurveyDesk:
             )
             if alert is not None:
                 out += self._keel_hold(alert, now_s)
+                if self.config.keel_replan:
+                    out += self._keel_replan(book, vid)
         return out
+
+    def _keel_replan(self, book: SurveyBook, vid: int) -> list:
+        """Boat ``vid``'s work left, replanned round the shoals (it was held ahead of one)."""
+        p = self.position(vid)
+        try:
+            plan = [] if p is None else book.replan(vid, p)
+            actions: list = []
+            for a in plan:
+                actions += self.core.assign_path(a.vessel, a.waypoints_xy_m, geofence=book.water)
+                actions += self.core.start(a.vessel)
+        except (SurveyError, CommandError) as exc:
+            self.stats["keel_replan_errors"] = self.stats.get("keel_replan_errors", 0) + 1
+            self.last_error = str(exc)
+            return [Notice("warning", f"survey {book.survey_id}: not replanned: {exc}", vid)]
+        self.stats["keel_replans"] = self.stats.get("keel_replans", 0) + len(plan)
+        self.dirty.add(book.survey_id)
+        self._out += [
+            (book.survey_id, "plan", plan_payload(book)),
+            (book.survey_id, "lines", lines_payload(book)),
+        ]
+        notes = [Notice("warning", n.text(), vid) for n in book.guard.take_notices()]
+        return notes + actions
 
     def _keel_hold(self, alert: KeelAlert, now_s: float) -> list:
         v = self.core.vessels.get(alert.vid)
