@@ -15,8 +15,7 @@ from gcs.survey import DeskConfig, LiveGrid, SurveyDesk
 from gcs.survey.shoals import clearance_m
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-
-from .test_survey_fleet import ORIGIN, _area_file
+from tests.gcs.test_survey_fleet import ORIGIN, _area_file
 
 CELL_M = 5.0
 
