@@ -183,7 +183,8 @@ class LinkPlan:
     #: Step multiples of the coarse telemetry (:func:`dialect.telemetry_codec.steps_for_sigma`).
     step_mult: tuple[int, ...] = tc.FULL_STEPS
     #: A plan for several vessels (``target_system`` 0): the system ids of consecutive slots from
-    #: ``slot_start_s``, ``slot_step_s`` apart (0: a slot not addressed). See :meth:`for_vessel`.
+    #: ``slot_start_s``, ``slot_step_s`` apart (0: a slot not addressed; ``slot_step_s`` 0: one
+    #: slot they share, parted by the radio's own TDM). See :meth:`for_vessel`.
     slot_step_s: float = 0.0
     slot_order: tuple[int, ...] = ()
     #: The survey lattice's cell size (m) the vessel grids its soundings in (``cell_dm``).
@@ -228,11 +229,18 @@ class LinkPlan:
     def to_mavlink(self) -> mav.MAVLink_oceano_link_plan_message:
         order = tuple(self.slot_order)
         if self.target_system == 0:
-            if not any(order) or len(order) > 32 or self.slot_step_s < self.slot_len_s - 1e-9:
+            # (slot_step 0: the vessels share one slot, which a radio's own TDM parts: SiK)
+            shared = self.slot_step_s == 0
+            if (
+                not any(order)
+                or len(order) > 32
+                or not (shared or self.slot_step_s >= self.slot_len_s - 1e-9)
+            ):
                 raise DialectRangeError(
                     "slot_order",
                     order,
-                    "1-32 system ids of slots at least a slot apart (a plan for several vessels)",
+                    "1-32 system ids of slots at least a slot apart, or 0 apart (one slot shared: "
+                    "a plan for several vessels)",
                 )
             last = max(k for k, s in enumerate(order) if s)
             end = self.slot_start_s + last * self.slot_step_s + self.slot_len_s
@@ -283,11 +291,11 @@ class LinkPlan:
         except DialectRangeError as exc:
             raise DialectDecodeError("OCEANO_LINK_PLAN", str(exc)) from None
         order = tuple(bytes(msg.slot_order).rstrip(b"\0")) if msg.target_system == 0 else ()
-        if msg.target_system == 0 and (not order or msg.slot_step_ms < msg.slot_len_ms):
+        if msg.target_system == 0 and (not order or 0 < msg.slot_step_ms < msg.slot_len_ms):
             raise DialectDecodeError(
                 "OCEANO_LINK_PLAN",
                 "a plan for several vessels (target_system 0) needs "
-                "a slot_order and a slot_step_ms of at least slot_len_ms",
+                "a slot_order and a slot_step_ms of at least slot_len_ms (or 0: a shared slot)",
             )
         return cls(
             msg.target_system,

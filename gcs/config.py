@@ -59,6 +59,14 @@ Example ``gcs.toml``::
     guard_s = 0.005                        # the radio's turnaround between slots (s)
     # depth_bytes_per_s = 8                # the depth slot's share a boat (default 8 with a survey)
     # max_frame_bytes = 118                # the radio's packet: SiK 250 (118 with ECC), XBee 256
+                                           # (default: the profile's)
+    profile = "transparent"                # the radio: transparent | xbee (our own TDMA) |
+                                           # sik (its own TDM; one boat per pair, a network each)
+                                           # | sik-multipoint (the master's slots)
+    # air_rate_kbps = 64                   # SiK AIR_SPEED (2, 4, 8, 16, 19, 24, 32, 48, 64, ...)
+    # ecc = false                          # SiK Golay ECC: 118 B packets at twice the airtime
+    # duty_cycle_pct = 100                 # SiK DUTY_CYCLE (%)
+    # node_count = 4                       # sik-multipoint: radios, the master included
 
     [registry]
     lost_after_s = 3.0

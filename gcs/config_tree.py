@@ -28,6 +28,7 @@ from planner import GeoOrigin
 from .bus.gate import LOOPBACK
 from .core import CoreConfig
 from .core.linkplan import SURVEY_DEPTH_BYTES_PER_S
+from .core.radioplan import MAX_SIK_NODES, ProfileName, RadioProfile
 from .errors import ConfigError
 from .link.urls import LinkUrlError, parse_url
 from .vessel_id import MAX_NETWORK
@@ -187,7 +188,9 @@ class TlogConfig(_Table, frozen=True):
 
 
 class RadioConfig(_Table, frozen=True):
-    """The channel: 8N1 baud, telemetry rate and time-division cycle, the GCS's share (s, Hz)."""
+    """The channel: 8N1 baud, telemetry rate and time-division cycle, the GCS's share (s, Hz);
+    the radio's profile (``transparent``, ``sik``, ``sik-multipoint``, ``xbee``) and, on SiK,
+    its air rate (kbit/s), ECC, duty cycle (%) and node count (radios, the master included)."""
 
     baud: Annotated[int, Meta(ge=1)] = _CORE.baud
     rate_hz: Positive = _CORE.rate_hz
@@ -199,8 +202,30 @@ class RadioConfig(_Table, frozen=True):
     # The boats' depth summaries (OCEANO_DEPTH_CELLS) the plan's depth slot carries, B/s a boat;
     # none: the survey's 8 B/s with a [survey] area, else 0 (no depth slot).
     depth_bytes_per_s: Annotated[float, Meta(ge=0, le=960)] | None = None
-    # The radio's packet (B): no uplink frame longer (SiK 250, 118 with ECC; XBee 256).
+    # The radio's packet (B): no uplink frame longer (SiK 250, 118 with ECC; XBee 256); none: the
+    # profile's (none on a transparent pipe).
     max_frame_bytes: Annotated[int, Meta(ge=64, le=280)] | None = None
+    # The radio under the links (gcs.core.radioplan): transparent and xbee run our own TDMA; on
+    # sik (one boat per radio pair: a network a pair) and sik-multipoint the radio's own TDM is
+    # the channel and the plan budgets each boat's rate by what its windows carry.
+    profile: ProfileName = _CORE.radio.name
+    air_rate_kbps: int = _CORE.radio.air_rate_kbps  # SiK AIR_SPEED: 2, 4, 8, 16, ... 250
+    ecc: bool = _CORE.radio.ecc  # SiK Golay ECC (118 B packets, twice the airtime)
+    duty_cycle_pct: Annotated[int, Meta(ge=1, le=100)] = _CORE.radio.duty_cycle_pct
+    # sik-multipoint: radios in the network, the master included; none: the boats heard and one.
+    node_count: Annotated[int, Meta(ge=2, le=MAX_SIK_NODES)] | None = _CORE.radio.node_count
+
+    def __post_init__(self) -> None:
+        self.radio_profile()  # an air rate SiK does not offer is refused here, naming the key
+
+    def radio_profile(self) -> RadioProfile:
+        """The core's :class:`~gcs.core.radioplan.RadioProfile` of this table."""
+        try:
+            return RadioProfile(
+                self.profile, self.air_rate_kbps, self.ecc, self.duty_cycle_pct, self.node_count
+            )
+        except ValueError as exc:  # LinkPlanError: msgspec names the table
+            raise ValueError(str(exc).removeprefix("radio ")) from None
 
 
 class RegistryConfig(_Table, frozen=True):
@@ -332,6 +357,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
         from dataclasses import replace
 
         r, p, a, lim = self.radio, self.planner, self.admission, self.limits
+        profile = r.radio_profile()
         return replace(
             _CORE,
             fleet=self.fleet,
@@ -342,7 +368,10 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
             cycle_s=r.cycle_s,
             uplink_reserve=r.uplink_reserve,
             guard_s=r.guard_s,
-            max_frame_bytes=r.max_frame_bytes,
+            max_frame_bytes=(
+                r.max_frame_bytes if r.max_frame_bytes is not None else profile.packet_bytes
+            ),
+            radio=profile,
             depth_bytes_per_s=(
                 r.depth_bytes_per_s
                 if r.depth_bytes_per_s is not None

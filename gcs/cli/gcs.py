@@ -175,6 +175,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--lost-after", type=float, metavar="S", help="declare a silent vessel lost after S s"
     )
     parser.add_argument(
+        "--radio-profile",
+        choices=("transparent", "sik", "sik-multipoint", "xbee"),
+        help="the radio under the links ([radio] profile): transparent and xbee run our own "
+        "TDMA; on sik (one boat per radio pair) and sik-multipoint the radio's own TDM is the "
+        "channel ([radio] air_rate_kbps, ecc, duty_cycle_pct, node_count)",
+    )
+    parser.add_argument(
         "--duration", type=float, metavar="S", help="stop after S seconds (wall clock)"
     )
     parser.add_argument(
@@ -343,6 +350,8 @@ def overlay(
         )
     if args.lost_after is not None:
         put("lost_after_s", args.lost_after, "--lost-after", "registry")
+    if args.radio_profile is not None:
+        put("profile", args.radio_profile, "--radio-profile", "radio")
     missions = doc.get("mission", [])
     missions = list(missions) if isinstance(missions, list) else [missions]
     for spec in args.mission:

@@ -27,6 +27,7 @@ from ..vessel_id import describe, network_of, sysid_of
 from .fusion import FusedState
 from .linkplan import DEFAULT_GUARD_S, DEFAULT_SIGMAS
 from .mission import MissionSettings, MissionUplink
+from .radioplan import RadioProfile
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,7 @@ Action = Send | Publish | Alive | Notice | Drive | Forget | Soundings
 #: Defaults of :class:`CoreConfig` (frozen: one instance is shared by every configuration).
 _DEFAULT_ORIGIN = GeoOrigin(57.0525, 9.9270, 0.0)
 _DEFAULT_TIMING = UplinkTiming()
+_DEFAULT_RADIO = RadioProfile()
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,10 @@ class CoreConfig:
     cell_m: float = DEFAULT_CELL_M
     #: The radio's packet (B): no uplink frame is longer (None: the slot is the only bound).
     max_frame_bytes: int | None = None
+    #: The radio under every network (:mod:`gcs.core.radioplan`): ``transparent`` (our TDMA, the
+    #: default), ``xbee`` (our TDMA), ``sik`` / ``sik-multipoint`` (the radio's TDM, whose air rate,
+    #: ECC, duty cycle and node count set each boat's rate).
+    radio: RadioProfile = _DEFAULT_RADIO
 
     def __post_init__(self) -> None:
         w = self.sample_age_window

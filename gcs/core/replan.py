@@ -7,6 +7,11 @@ plan :func:`gcs.core.linkplan.plan_channel` makes of it at the configured rate, 
 replans a network at most every :data:`~gcs.core.channel.REPLAN_MIN_INTERVAL_S` when vessels
 come and go. A new plan is queued to every vessel whose slot moved; the lost timeout follows the
 longest cycle (:func:`lost_timeout_s`).
+
+The plan is the radio's (:func:`gcs.core.radioplan.plan_radio`, ``CoreConfig.radio``): our own
+TDMA on a transparent pipe or an XBee, the radio's own time division on SiK, where the vessels a
+radio has no room for (a second boat on a point-to-point pair) are refused: no slot, a warning
+naming the network the first time, and counted in :attr:`Replanner.refused` by reason.
 """
 
 from __future__ import annotations
@@ -19,8 +24,9 @@ from dialect.units import BITS_PER_BYTE_8N1
 from ..vessel_id import split, vessel_id
 from . import downlink
 from .channel import Channel
-from .linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic, plan_channel
+from .linkplan import SIGNATURE_BYTES, ChannelPlan, LinkPlanError, VesselTraffic
 from .model import Action, CoreConfig, Notice, Vessel
+from .radioplan import Refusal, plan_radio
 from .registry import Registry
 
 #: A vessel is lost after this many of its network's cycles of silence at the least: a plan that
@@ -71,6 +77,9 @@ class Replanner:
         self._t = tables
         self._steps = steps  # of every plan: the telemetry the core decodes
         self._standard_bytes_per_s: float | None = None
+        #: Vessels refused by the radio (no slot), by reason: each time a plan refused them.
+        self.refused: dict[str, int] = {}
+        self._warned: set[tuple[int, int]] = set()  # (network, sysid) told of once
 
     @property
     def plans(self) -> dict[int, ChannelPlan]:
@@ -156,9 +165,17 @@ class Replanner:
     def plan_for(self, active: list[VesselTraffic], network: int, plan_id: int) -> ChannelPlan:
         """The plan of ``network`` for these vessels at the configured rate (raises
         LinkPlanError)."""
+        return self.plan_and_refusals(active, network, plan_id)[0]
+
+    def plan_and_refusals(
+        self, active: list[VesselTraffic], network: int, plan_id: int
+    ) -> tuple[ChannelPlan, tuple[Refusal, ...]]:
+        """:meth:`plan_for` and the vessels the radio refuses (on SiK, see
+        :mod:`gcs.core.radioplan`)."""
         c = self._t.config()
         ch = self._t.channel(network)
-        return plan_channel(
+        return plan_radio(
+            c.radio,
             active,
             baud=c.baud,
             rate_hz=c.rate_hz,
@@ -173,6 +190,7 @@ class Replanner:
             join_minislot_s=self.join_minislot_s(network),
             depth_bytes_per_s=c.depth_bytes_per_s,
             cell_m=c.cell_m,
+            max_frame_bytes=c.max_frame_bytes,
         )
 
     def follow_cycle(self) -> None:
@@ -201,9 +219,10 @@ class Replanner:
         plan_id = ch.next_plan_id(tuple((t.sysid, t.kind) for t in active))
         where = f" on network {network}" if network else ""
         try:
-            plan = self.plan_for(active, network, plan_id)
+            plan, refusals = self.plan_and_refusals(active, network, plan_id)
         except LinkPlanError as exc:
             return [Notice("error", f"{exc}{where}")]
+        notices = self._refuse(network, refusals)
         # Vessels that leave the plan (silent for ``release_slot_after_s``) are told so in the
         # join windows for a while: one that hears us but is not heard keeps its slot otherwise,
         # and sends into the vessel that holds it now.
@@ -220,8 +239,8 @@ class Replanner:
                 v.plan_id_acked = plan.plan_id  # its slot did not move: nothing to send it
             else:
                 self._t.queue_plan(v)
-        std = len(active) - len(plan.slots)
-        return [
+        std = len(active) - len(plan.slots) - len(refusals)
+        return notices + [
             Notice(
                 "info",
                 f"link plan {plan.plan_id}{where}: {len(plan.slots)} vessel"
@@ -232,3 +251,13 @@ class Replanner:
                 + (f" ({'; '.join(plan.notes)})" if plan.notes else ""),
             )
         ]
+
+    def _refuse(self, network: int, refusals: tuple[Refusal, ...]) -> list[Action]:
+        """Count the refusals of a plan of ``network``; a warning the first time a vessel is."""
+        out: list[Action] = []
+        for r in refusals:
+            self.refused[r.reason] = self.refused.get(r.reason, 0) + 1
+            if (network, r.sysid) not in self._warned:
+                self._warned.add((network, r.sysid))
+                out.append(Notice("warning", r.message(network), vessel_id(network, r.sysid)))
+        return out
