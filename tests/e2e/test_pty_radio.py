@@ -7,7 +7,9 @@ The GCS's pty, unplugged and plugged in again mid-mission (``oceano link`` on SI
 and the fleet heard again within 3 s of link time. On SiK the radio injected RADIO_STATUS after the
 heartbeats it forwarded (the boats' too: they beat for it under the plan), neither buffer
 overflowed, and the link dropped for 6 s (``--outage``) comes back with every boat heard and its
-mission going on within 2 cycles. Times are judged in link time (the relay's ``started_unix`` and
+mission going on within 2 cycles. A GCS told its radio is a SiK (``--radio-profile sik``) plans by
+the radio's TDM and its one boat (one boat per pair) finishes its mission. Times are judged in link
+time (the relay's ``started_unix`` and
 the GCS's tlog), never by the test's own clock."""
 
 from __future__ import annotations
@@ -265,3 +267,72 @@ def test_the_relay_on_two_ptys_carries_bytes_and_the_sik_radio_answers_heartbeat
         assert core.gcs_peers == [str(link_path)] and not link_path.exists()
 
     asyncio.run(scenario())
+
+
+def test_a_gcs_on_a_sik_profile_plans_by_the_radio_and_its_boat_finishes(tmp_path: Path) -> None:
+    """``oceano gcs --radio-profile sik`` over a SiK pair on ptys, one boat (one boat per pair):
+    the plan is the radio's (a slot of the whole cycle, no TDMA of ours), and the mission ends."""
+    mission = tmp_path / "m1.toml"
+    mission.write_text(leg_mission((0.0, 25.0), (20.0, 25.0), name="boat 1"))
+    states, link_json = tmp_path / "states.jsonl", tmp_path / "link.json"
+    log = {name: tmp_path / f"{name}.log" for name in ("gcs", "link", "sim")}
+    with ProcessGroup() as group:
+        link = group.start(
+            "link",
+            "--radio",
+            "sik",
+            "--gcs-side",
+            "serial-pty",
+            "--boats-side",
+            "serial-pty",
+            "--speed",
+            str(SPEED),
+            "--json",
+            "--stats-json",
+            str(link_json),
+            log=log["link"],
+        )
+        devices = wait_until(lambda: pty_devices(log["link"]), "the ptys", [link], timeout_s=30)
+        gcs = group.start(
+            "gcs",
+            "--link",
+            f"serial:{devices['gcs_side']}:57600",
+            "--radio-profile",
+            "sik",
+            "--no-zenoh",
+            "--states-out",
+            str(states),
+            "--time-scale",
+            str(SPEED),
+            "--mission",
+            f"1:{mission}",
+            "-v",
+            log=log["gcs"],
+        )
+        sim = group.start(
+            "sim",
+            "--boats",
+            "1",
+            "--gcs",
+            f"serial:{devices['boats_side']}:57600",
+            "--speed",
+            str(SPEED),
+            "--gcs-timeout",
+            str(6 * SPEED),
+            log=log["sim"],
+        )
+
+        def finished() -> bool:
+            latest = {s["vessel"]: s for s in read_states(states)}
+            return latest.get(1, {}).get("mission", {}).get("finished", False)
+
+        wait_until(finished, "the mission finished", [link, gcs, sim], timeout_s=90)
+        for p in (gcs, link, sim):
+            p.send_signal(signal.SIGINT)
+        link.wait(15)
+    text = log["gcs"].read_text()
+    assert "sik at 64 kbit/s: the radio's TDM is the channel (2 radios, 3167 B/s" in text
+    assert "1 vessel, 5 Hz, 1 s cycle" in text  # the asked rate: the radio carries it
+    report = json.loads(link_json.read_text())
+    assert report["serial_overflow_bytes"] == 0 and report["per_radio"]["boats"]["packets"] > 0
+    assert {s["vessel"] for s in read_states(states)} == {1}

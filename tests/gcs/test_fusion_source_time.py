@@ -84,7 +84,7 @@ def _as_sent() -> list[tuple[float, bytes]]:
 def _through_sik() -> list[tuple[float, bytes]]:
     radio = SikLink(SikParams(air_rate_kbps=16), seed=3)
     out = []
-    for t, sysid, frame in _sent():
+    for t, _, frame in _sent():
         out += [(d.t_s, d.data) for d in radio.deliveries(t) if d.side != BOATS]
         radio.transmit(t, BOATS, frame, (BOATS, "boats"))
     out += [(d.t_s, d.data) for d in radio.flush() if d.side != BOATS]
