@@ -13,6 +13,7 @@ sample; what may follow arrival (the lost timeout, sample ages) is not the filte
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -35,7 +36,7 @@ class Recording(Fusion):
         super().__init__()
         self.states: list[FusedState] = []
 
-    def fuse(self, batches):  # type: ignore[no-untyped-def]
+    def fuse(self, batches: Mapping[int, Sequence[dm.VesselSample]]) -> list[FusedState]:
         out = super().fuse(batches)
         self.states += out
         return out
