@@ -284,6 +284,9 @@ class SurveyConfig(_Table, frozen=True):
     # Under-keel safety (gcs.survey.keel): a survey boat whose nadir depth or the grid on its path
     # ahead is shallower than this is held, with an alert (m; none: no check).
     min_depth_m: Annotated[float, Meta(gt=0, le=100)] | None = None
+    # A boat held for shallow water ahead gets its remaining work replanned round the shoal
+    # (gcs.survey.shoals); false: it stays held for the operator.
+    keel_replan: bool = True
 
 
 class PathsConfig(_Table, frozen=True):

@@ -485,7 +485,9 @@ class GcsCore:
     def status(self, now_s: float, vid: int | None = None) -> dict[str, Any]:
         """The fleet's status (one vessel's with ``vid``): vessels, plans, every counter."""
         vessels = self.vessels.values() if vid is None else [self.vessel(vid)]
-        return self.ledger.status(now_s, vessels)
+        out = self.ledger.status(now_s, vessels)
+        out["radio_refused"] = dict(self.replanner.refused)  # no room on the radio, by reason
+        return out
 
     def vessel_status(self, v: Vessel, now_s: float) -> dict[str, Any]:
         """One vessel's entry in :meth:`status`."""

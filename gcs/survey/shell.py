@@ -48,6 +48,7 @@ class SurveyShell:
                 target_coverage=config.target_coverage,
                 infill_settle_s=config.infill_settle_s,
                 min_depth_m=config.min_depth_m,
+                keel_replan=config.keel_replan,
             ),
         )
         core.verb_handlers["survey"] = self.desk.command
