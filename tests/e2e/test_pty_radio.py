@@ -164,14 +164,17 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
     report = json.loads(link_json.read_text())
     assert report["speed"] == SPEED and report["frames_sent"] > 0
     assert report["pty_replugs"] == 1
-    # The boats' frames the GCS took, in link time: nothing from the replug until it reopens its
-    # device (it polls the path after 0.5 s wall), then every boat again, within 3 s of link time.
-    heard_at = [(link_s(t), f) for t, f in _tlog(tlog) if f.sysid in BOATS]
-    u = link_s(unplugged)
-    back = max(min(t for t, f in heard_at if t > u + 0.1 and f.sysid == s) for s in BOATS)
-    heard_after_s = back - u
-    assert heard_after_s < 3.0, f"fleet heard {heard_after_s:.1f} s of link time after the replug"
-    print(f"{radio}: fleet heard again {heard_after_s:.2f} s (link time) after the replug")
+    # The boats' frames the GCS took: nothing from the replug until it reopens its device, then
+    # every boat again within the issue's 3 s. A replug is a wall-clock event (a hand on a USB
+    # plug; the GCS polls the path 0.5 s, then 1 s, later), so it is judged in wall seconds, where
+    # the boats' link at SPEED runs SPEED cycles a second: quiet 0.95-1.0 s, 1.9 s at load 6.
+    heard_wall = [(t, f) for t, f in _tlog(tlog) if f.sysid in BOATS]
+    gap = 0.1 / SPEED
+    back = max(min(t for t, f in heard_wall if t > unplugged + gap and f.sysid == s) for s in BOATS)
+    heard_after_s = back - unplugged
+    heard_at = [(link_s(t), f) for t, f in heard_wall]  # link time, for the outage
+    assert heard_after_s < 3.0, f"fleet heard {heard_after_s:.1f} s after the replug"
+    print(f"{radio}: fleet heard again {heard_after_s:.2f} s (wall) after the replug")
     if sik:
         radios = report["per_radio"]
         # RADIO_STATUS to each host after the heartbeats its radio forwarded
