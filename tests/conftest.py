@@ -4,7 +4,12 @@ one group's tests one after another (their module fixtures once) and the in-proc
 gaps. The groups are split by what they load the machine with: :data:`SPED_UP` holds the modules
 whose processes run sped-up clocks (the demos: many processes, each busy), the other group the
 modules whose processes mostly wait on wall-clock time (real-time boats, MAVSDK, MAVProxy), so two
-sped-up demos never share the 2 cores. Without xdist the marker does nothing."""
+sped-up demos never share the 2 cores.
+
+An in-process module whose tests share a fixture of module (or class) scope is a group of its own
+(``module:<path>``): ``loadgroup`` hands every other test out one by one, so the module's tests
+went to both workers and each paid the fixture (the honest-σ run, 15 s, twice; the soundings flow's
+13-17 s, twice). Without xdist the marker does nothing."""
 
 from __future__ import annotations
 
@@ -30,8 +35,21 @@ SPED_UP = frozenset(
 )
 
 
+#: The fixture scopes whose value the tests of one module share.
+SHARED_SCOPES = frozenset({"module", "class", "package"})
+
+
+def _shares_a_fixture(item) -> bool:
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(defs[-1].scope in SHARED_SCOPES for defs in info.name2fixturedefs.values() if defs)
+
+
 def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if item.get_closest_marker("e2e") is not None:
             group = "e2e-sped-up" if item.path.stem in SPED_UP else "e2e-wall-clock"
             item.add_marker(pytest.mark.xdist_group(group))
+        elif _shares_a_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(f"module:{item.nodeid.split('::')[0]}"))

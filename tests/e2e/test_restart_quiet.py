@@ -52,11 +52,13 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     db = tmp_path / "gcs.db"
     missions = []
     for s in BOATS:
+        # From the boat's start, (0, -10 (s - 1)) m heading east, along its own lane 10 m from the
+        # next and a turn: ~80 m each (the boats were given 103-176 m with an approach north: the
+        # same run, 40 s of real time longer).
+        y = -10.0 * (s - 1)
         f = tmp_path / f"m{s}.toml"
         f.write_text(
-            leg_mission(
-                (0.0, 25.0 * s), (60.0, 25.0 * s), (60.0, 25.0 * s + 20.0), name=f"boat {s}"
-            )
+            leg_mission((20.0, y + 5.0), (60.0, y + 5.0), (75.0, y - 3.0), name=f"boat {s}")
         )
         missions += ["--mission", f"{s}:{f}"]
 
@@ -122,19 +124,29 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
         before = _latest(tmp_path / "run1.jsonl")
+        killed_at_s = max(s["t_s"] for s in before.values())  # the boats' clock, simulated s
         plans1 = re.findall(r"link plan (\d+): (\d+) vessels?", (tmp_path / "gcs1.log").read_text())
         assert plans1 and plans1[-1][1] == str(len(BOATS))
         with oceano_process(*gcs_args(2), log=tmp_path / "gcs2.log") as second:
 
             def finished() -> bool:
-                latest = _latest(tmp_path / "run2.jsonl")
-                return len(latest) == len(BOATS) and all(
-                    s.get("mission", {}).get("finished") for s in latest.values()
+                # Every mission done, and the boats' clock CHECKED_CYCLES cycles (and two more)
+                # past the first state the restarted GCS heard (the ones it restored from its DB
+                # first are the states at the kill): the cycles judged below all in its tlog.
+                states = read_states(tmp_path / "run2.jsonl")
+                latest = {s["vessel"]: s for s in states}
+                heard = [s["t_s"] for s in states if s["t_s"] > killed_at_s]
+                return (
+                    len(latest) == len(BOATS)
+                    and len(heard) > 0
+                    and all(s.get("mission", {}).get("finished") for s in latest.values())
+                    and min(s["t_s"] for s in latest.values()) - heard[0]
+                    >= (CHECKED_CYCLES + 2) * CYCLE_S
                 )
 
             wait_until(
                 finished,
-                "every mission finished after the restart",
+                f"every mission finished and {CHECKED_CYCLES} cycles after the restart",
                 [link, second, sim],
                 timeout_s=150,
             )

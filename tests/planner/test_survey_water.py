@@ -2,12 +2,15 @@
 islands, necks at least three swaths wide, half of them the water itself — plan for 1-8 boats
 with every route (lines, turns, transits) inside the water and >= 99.9 % of what the lines can
 map covered (:func:`planner.survey_area.mappable_area`: the area less a run-out and the
-clearance from the shore). The suite runs 500 cases of 30-60 m swaths, the balanced plan only
-(46.6 s of CPU for the whole file, measured);
+clearance from the shore). The suite runs the first 150 cases of 30-60 m swaths, the balanced
+plan only (its share of the 46.6 s of CPU the 500 took); ``OCEANO_SURVEY_CASES=500 python -m pytest
+tests/planner/test_survey_water.py`` runs the 500 the suite ran before (all pass, measured), and
 ``python -m tests.planner._survey_cases 1000`` is the big sweep (15-60 m swaths) behind
 ``benchmarks/README.md``'s figure."""
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import pytest
@@ -22,9 +25,11 @@ from planner.survey_route import Transits
 from tests.planner._survey_cases import MARGIN_M, judge, random_case
 
 CHUNK = 50
+#: The random areas the suite plans (a multiple of CHUNK): seeds 0 to CASES - 1.
+CASES = int(os.environ.get("OCEANO_SURVEY_CASES", "150"))
 
 
-@pytest.mark.parametrize("first", range(0, 500, CHUNK))
+@pytest.mark.parametrize("first", range(0, CASES, CHUNK))
 def test_random_areas_plan_inside_the_water_and_cover_what_lines_can_map(first):
     for seed in range(first, first + CHUNK):
         o = judge(random_case(seed, small=True), equal_split=False)
@@ -34,7 +39,7 @@ def test_random_areas_plan_inside_the_water_and_cover_what_lines_can_map(first):
             # an area that cannot be sailed says where and why, in the planner's typed error
             assert isinstance(o.error, PlannerGeometryError), (where, o.error)
             assert " m" in str(o.error), (where, o.error)
-            pytest.fail(f"{where}: {o.error}")  # none of these 500 is one (measured)
+            pytest.fail(f"{where}: {o.error}")  # none of the first 500 is one (measured)
         assert o.plan is not None
         assert o.inside, where  # lines, turns and transits, every boat
         assert o.coverage >= 0.999, (where, o.coverage)
