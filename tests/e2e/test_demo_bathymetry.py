@@ -39,7 +39,7 @@ def test_the_survey_demo_charts_a_seabed_file_to_s44(tmp_path) -> None:
         seabed=str(seabed_file),
         loss=0.05,
         speed=10.0,
-        duration_s=600.0,
+        duration_s=1200.0,
         out=out,
         consoles=0,
         late_console=False,
