@@ -158,10 +158,11 @@ def test_kill_9_mid_mission_then_restart_keeps_plan_slots_and_missions(tmp_path:
     # The boats' frames the restarted GCS received, cycle by cycle from its first one, what is
     # missing by sequence number, and the lost declarations, next to the run before the kill.
     # Measured here (load 9-13 on 2 cores): each boat heard in 34-37 of the first 40 cycles, 3-13 %
-    # missing, 0 lost (1 before the kill); before the plan was restored, 2 boats were lost for 30 s
-    # and one was never heard in 150 s. The bounds leave room for a loaded machine's missed slots
-    # (the simulated-clock test, tests/gcs/test_restart_restore.py, holds them to 0). Cycles are
-    # the GCS's: 1 s of GCS time, 1 / SPEED s of the tlog's wall time.
+    # missing, 0 lost (1 before the kill); on the 78 m missions (load 2-4, an in-process survey
+    # beside it once) 37-40 of 40, 0-7.5 % missing, 0 lost. Before the plan was restored, 2 boats
+    # were lost for 30 s and one was never heard in 150 s. The bounds leave room for a loaded
+    # machine's missed slots (the simulated-clock test, tests/gcs/test_restart_restore.py, holds
+    # them to 0). Cycles are the GCS's: 1 s of GCS time, 1 / SPEED s of the tlog's wall time.
     frames = [(t, f) for t, f in _frames(tmp_path / "run2.tlog") if f.sysid in BOATS]
     plan_acks = sum(
         f.msgid == mav.MAVLINK_MSG_ID_OCEANO_ACK
