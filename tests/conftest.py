@@ -4,7 +4,7 @@ a group's tests one after another (their module fixtures once) and the in-proces
 gaps. The groups are split by what they load the machine with: :data:`SPED_UP` holds the modules
 whose processes run sped-up clocks (the demos: many processes, each busy), so two sped-up demos
 never share the 2 cores; the other modules' processes mostly wait on wall-clock time (real-time
-boats, MAVSDK, MAVProxy) and are two groups, :data:`WALL_CLOCK_2` and the rest (about 415 and
+boats, MAVSDK, MAVProxy) and are two groups, :data:`WALL_CLOCK_2` and the rest (about 455 and
 450 s of a loaded run's durations): as one group of 900 s they were the longest unit of work,
 longer than half the suite once the rest got quicker, and waiting tests may overlap each other as
 they overlap the sped-up group. (xdist's ``loadscope-reorder``, its default, hands the groups out
@@ -53,6 +53,7 @@ WALL_CLOCK_2 = frozenset(
         "test_key_rotation_live",
         "test_restart",
         "test_output_faults",
+        "test_link_reconnect",
     }
 )
 
