@@ -172,6 +172,23 @@ def wait_until(pred, what: str, procs=(), timeout_s: float = 120.0):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def router_up(endpoint: str, procs=(), timeout_s: float = 120.0) -> None:
+    """Wait until the zenoh router at ``endpoint`` (``tcp/HOST:PORT``, a GCS's ``--zenoh-listen``)
+    takes TCP connections. A console or web server started beside a GCS that is still importing
+    would give up after its ``--wait`` (5 s) on a loaded machine; started after this, it never
+    races the GCS's start."""
+    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
+
+    def accepts() -> bool:
+        try:
+            with socket.create_connection((host, int(port)), timeout=0.5):
+                return True
+        except OSError:
+            return False
+
+    wait_until(accepts, f"the router at {endpoint}", procs, timeout_s)
+
+
 def nth_frame(n: int, msgid: int):
     """A predicate over frames that holds at the ``n``-th frame of ``msgid`` it is shown: to
     collect a boat's frames up to its ``n``-th HEARTBEAT (a count of its clock's beats) rather

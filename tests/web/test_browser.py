@@ -20,7 +20,14 @@ from urllib.parse import urlsplit
 
 import pytest
 
-from tests.procs import free_tcp_port, free_udp_port, leg_mission, oceano_process, wait_until
+from tests.procs import (
+    free_tcp_port,
+    free_udp_port,
+    leg_mission,
+    oceano_process,
+    router_up,
+    wait_until,
+)
 
 pytestmark = pytest.mark.e2e
 
@@ -122,6 +129,7 @@ def fleet(tmp_path_factory):
                 log=tmp / "sim.log",
             )
         )
+        router_up(endpoint, [gcs, sim])
         servers = {}
         for account in ("operator", "viewer"):
             log = tmp / f"web-{account}.log"

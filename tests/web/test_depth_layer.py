@@ -20,7 +20,7 @@ import time
 
 import pytest
 
-from tests.procs import free_tcp_port, free_udp_port, oceano_process, wait_until
+from tests.procs import free_tcp_port, free_udp_port, oceano_process, router_up, wait_until
 from tests.web.test_depth_grid import CELL_M, OTHER, PROBE, TILES, synthetic_survey
 
 pytestmark = pytest.mark.e2e
@@ -69,6 +69,7 @@ def test_the_map_draws_the_live_depth_grid_its_legend_compliance_and_holidays(tm
                 log=tmp_path / "gcs.log",
             )
         )
+        router_up(endpoint, [gcs])
         web = stack.enter_context(
             oceano_process(
                 *["web", "--connect", endpoint, "--fleet", "sv", "--listen", "127.0.0.1:0"],
@@ -233,6 +234,7 @@ def test_the_terminal_console_prints_the_data_coverage_and_takes_the_tiles_quiet
                 log=tmp_path / "gcs.log",
             )
         )
+        router_up(endpoint, [gcs])
         console = stack.enter_context(
             oceano_process(
                 *["console", "--connect", endpoint, "--fleet", "sv", "--refresh", "0.5"],

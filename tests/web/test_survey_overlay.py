@@ -16,7 +16,7 @@ import shutil
 
 import pytest
 
-from tests.procs import free_tcp_port, free_udp_port, oceano_process, wait_until
+from tests.procs import free_tcp_port, free_udp_port, oceano_process, router_up, wait_until
 from tests.web.test_feed import _survey_book
 
 pytestmark = pytest.mark.e2e
@@ -58,6 +58,7 @@ def test_the_map_draws_the_survey_lines_in_their_states_the_holidays_and_the_cov
                 log=tmp_path / "gcs.log",
             )
         )
+        router_up(endpoint, [gcs])
         web = stack.enter_context(
             oceano_process(
                 "web",
