@@ -15,6 +15,7 @@ so the core is only ever touched from one thread.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import gc
 import time
 from collections.abc import Callable
@@ -136,8 +137,7 @@ class GcsService:
 
     # ------------------------------------------------------------------ actions
     def _execute(self, actions) -> None:
-        # A vessel found, lost or forgotten comes as an Alive or Forget action and its Notice:
-        # those notices are the fleet's news, said without -v.
+        # A vessel found, lost or forgotten (Alive, Forget) and its Notice: news, said without -v.
         news: set[int] = set()
         actions = list(actions)
         self.persistence.ahead_of(actions, self.clock())  # stored before it is published
@@ -167,8 +167,7 @@ class GcsService:
 
     def _publish(self, a: Publish) -> None:
         if a.what == "state" and not self._standing_by:
-            # once the vessel's position is known: plan from there
-            self.commands.assign_configured(a.vid)
+            self.commands.assign_configured(a.vid)  # its position known: plan from there
         self.publisher.publish(a)
 
     @property
@@ -178,8 +177,7 @@ class GcsService:
 
     # ----------------------------------------------------------------- commands
     async def command_async(self, request: dict) -> dict:
-        """:meth:`command`, with the files it names read first off the loop
-        (:mod:`gcs.operator.files`)."""
+        """:meth:`command`, the files it names read off the loop first (gcs.operator.files)."""
         return await self.commands.run_async(request)
 
     def command(self, request: dict, files: Any = None) -> dict:
@@ -198,21 +196,22 @@ class GcsService:
         return self.report.summary()
 
     # --------------------------------------------------------------------- loop
-    async def run(self, stop: asyncio.Event) -> ServiceStats:
+    async def start(self) -> None:
+        """Open everything, then ready (:meth:`run`; a benchmark may drive ``_steps`` itself)."""
         self.fuse.bind(asyncio.get_running_loop())
         await self._open()
+        # Priced at the core's own steps: the default's left a found fleet 8 pricings (14-37 ms).
+        cc = self.core.config
         for signed in (False, True):
-            price_batches(self.core.config.rate_hz, self.core.config.cycle_s, signed=signed)
-        # What exists now (modules, dialect tables, zenoh, the kernel) lives as long as the
-        # service: out of the collector's sight, a full collection no longer walks it (it
-        # took ~100 ms with a thousand vessels, a pause every sample then waited for).
+            price_batches(cc.rate_hz, cc.cycle_s, signed=signed, steps=cc.steps)
+        # What exists now (modules, dialect tables, zenoh, the kernel) lives as long as the service:
+        # out of the collector's sight, a full collection (~100 ms with 1 000 vessels) skips it.
         gc.collect()
         gc.freeze()
         self.narrator.started(self.clock())
         self.ready.set()
-        # Each step takes the iteration's clock reading and standby flag (read once, before tick).
         # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
-        steps = (
+        self._steps = (
             ("tick", lambda now, quiet: self._execute(self.core.tick(now))),
             ("mavlink_out", lambda now, quiet: quiet or self.mavlink_out.tick(now)),
             ("persist", lambda now, quiet: self.persistence.tick(now)),
@@ -220,19 +219,20 @@ class GcsService:
             ("words", lambda now, quiet: self.narrator.say(now)),
             ("mesh", lambda now, quiet: None if self.watch is None else self.watch.step(now)),
         )
+
+    async def run(self, stop: asyncio.Event) -> ServiceStats:
+        await self.start()
         try:
             while not stop.is_set():
-                now, quiet = self.clock(), self._standing_by
+                now, quiet = self.clock(), self._standing_by  # read once, before tick
                 # One bad input or one bug never stops the loop: each step is survived and counted.
-                for where, step in steps:
+                for where, step in self._steps:
                     try:
                         step(now, quiet)
                     except Exception as exc:
                         self.stats.fault(where, exc)
-                try:
+                with contextlib.suppress(TimeoutError):
                     await asyncio.wait_for(stop.wait(), TICK_S)
-                except TimeoutError:
-                    pass
         finally:
             self.close()
         return self.stats
