@@ -7,17 +7,28 @@ states and paths go to the ``--states-out`` file (:class:`~gcs.service.states.St
 and everything to Zenoh (:class:`gcs.bus.FleetBus`) unless this GCS only listens (a standby of the
 mesh says nothing of vessels on the bus: the primary does). A bus failure never stops fusion: it
 is counted (:meth:`~gcs.service.stats.ServiceStats.fault`).
+
+A found vessel's liveliness token is declared by :meth:`FleetPublisher.declare_due`, at most
+:data:`TOKENS_PER_STEP` a loop step (10 ms), not inline: zenoh takes 35-130 µs to declare one
+(more as its entities accumulate), and the 1 000 tokens of a fleet found in one second were
+declared inside that second's frames, ahead of each vessel's first state. Paced, a vessel found
+alone is present on the bus at the next step, and a thousand found at once within 2.5 s, the
+second in which they were found carrying 40 % of the declarations. A vessel lost before its turn
+never gets a token.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from ..core import Alive, Publish
 from .states import StatesWriter
 from .stats import ServiceStats
+
+#: Liveliness tokens declared at most per loop step (:meth:`FleetPublisher.declare_due`).
+TOKENS_PER_STEP = 4
 
 
 @dataclass(frozen=True)
@@ -29,6 +40,8 @@ class FleetPublisher:
     stats: ServiceStats
     wall: Callable[[], float]  # Unix s
     listening: Callable[[], bool]
+    #: Found vessels whose token is still to declare, oldest first (a dict: an ordered set).
+    pending: dict[int, None] = field(default_factory=dict)
 
     def publish(self, a: Publish) -> None:
         self.stats.published[a.what] = self.stats.published.get(a.what, 0) + 1
@@ -48,12 +61,36 @@ class FleetPublisher:
             self.stats.fault(f"publish.{a.what}", exc)
 
     def alive(self, a: Alive) -> None:
-        """A vessel's liveliness token declared (found) or withdrawn (lost)."""
-        if self.bus is not None and not self.listening():
-            (self.bus.declare_alive if a.alive else self.bus.undeclare_alive)(a.vid)
+        """A vessel's liveliness token due (found: :meth:`declare_due` declares it) or withdrawn
+        (lost)."""
+        if self.bus is None or self.listening():
+            return
+        if a.alive:
+            self.pending[a.vid] = None
+        elif a.vid in self.pending:
+            del self.pending[a.vid]  # lost before its turn: never declared
+        else:
+            self.bus.undeclare_alive(a.vid)
+
+    def declare_due(self, limit: int = TOKENS_PER_STEP) -> int:
+        """Declare the tokens of up to ``limit`` found vessels, oldest first; how many."""
+        if not self.pending:
+            return 0
+        if self.bus is None or self.listening():
+            self.pending.clear()  # a standby says nothing of vessels (the primary does)
+            return 0
+        due = list(self.pending)[:limit]
+        for vid in due:
+            del self.pending[vid]
+            try:
+                self.bus.declare_alive(vid)
+            except Exception as exc:  # a bus failure never stops fusion
+                self.stats.fault("bus.alive", exc)
+        return len(due)
 
     def forget(self, vid: int) -> None:
         """A vessel gone for the retention time: its token and latest values off the bus."""
+        self.pending.pop(vid, None)
         if self.bus is not None:
             try:
                 self.bus.undeclare_alive(vid)

@@ -106,8 +106,7 @@ class GcsService:
     # -------------------------------------------------------------------- setup
     async def _open(self) -> None:
         if self.mesh is not None:
-            # a network another GCS owns: NetworkClaimed, before any link opens
-            for note in self.mesh.open():
+            for note in self.mesh.open():  # a network another GCS owns: NetworkClaimed
                 words.warning("%s", note)
         if self.persistence.store is not None:
             records, actions = self.persistence.restore()
@@ -213,6 +212,7 @@ class GcsService:
         # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
         self._steps = (
             ("tick", lambda now, quiet: self._execute(self.core.tick(now))),
+            ("alive", lambda now, quiet: self.publisher.declare_due()),
             ("mavlink_out", lambda now, quiet: quiet or self.mavlink_out.tick(now)),
             ("persist", lambda now, quiet: self.persistence.tick(now)),
             ("survey", lambda now, quiet: quiet or self.survey.tick(now)),
