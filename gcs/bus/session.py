@@ -293,6 +293,15 @@ class FleetBus:
                 self._counts["nonfinite_replaced"] += 1
         return True
 
+    def prepare(self, vessel: int, kind: str) -> None:
+        """Declare the publisher of ``vessel``'s ``kind`` ahead of its first put (which would
+        declare it otherwise): a caller that paces declarations (:mod:`gcs.service.publisher`)
+        takes them out of the put. Idempotent."""
+        if kind not in KINDS:
+            raise BusKeyError(f"kind={kind!r}: must be one of {KINDS}")
+        if (kind, vessel) not in self._slots:
+            self._slot(self._require_open(), kind, vessel)
+
     def put_survey(self, survey_id: str, kind: str, payload: Mapping[str, Any]) -> None:
         """Put a survey payload on ``survey/<id>/<kind>`` (:data:`~gcs.bus.keys.SURVEY_KINDS`), on
         change."""

@@ -14,7 +14,9 @@ A found vessel's liveliness token is declared by :meth:`FleetPublisher.declare_d
 declared inside that second's frames, ahead of each vessel's first state. Paced, a vessel found
 alone is present on the bus at the next step, and a thousand found at once within 2.5 s, the
 second in which they were found carrying 40 % of the declarations. A vessel lost before its turn
-never gets a token.
+never gets a token. Its link report's publisher is declared with its token (the core reports a
+found vessel's link at once, then every second): a link report of a vessel still waiting for its
+turn is not put (``links_deferred``), the next one a second later is.
 """
 
 from __future__ import annotations
@@ -51,6 +53,9 @@ class FleetPublisher:
             self.states.write(a.payload)
         if self.bus is None or self.listening():
             return
+        if a.what == "link" and a.vid in self.pending:
+            self.stats.links_deferred += 1  # its publisher is declared with its token
+            return
         try:
             if a.what == "radio":  # a radio's report: ``vid`` is its network (gcs.core.radio)
                 self.bus.put_radio(a.vid, a.payload)
@@ -84,6 +89,7 @@ class FleetPublisher:
             del self.pending[vid]
             try:
                 self.bus.declare_alive(vid)
+                self.bus.prepare(vid, "link")
             except Exception as exc:  # a bus failure never stops fusion
                 self.stats.fault("bus.alive", exc)
         return len(due)

@@ -45,6 +45,7 @@ class ServiceReport:
             "commands": s.commands,
             "command_errors": s.command_errors,
             "publish_errors": s.publish_errors,
+            "links_deferred": s.links_deferred,
             "faults": dict(s.faults),
             "files": dict(self.files.stats),
         }

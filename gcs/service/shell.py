@@ -211,8 +211,8 @@ class GcsService:
         self.ready.set()
         # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
         self._steps = (
+            ("alive", lambda now, quiet: self.publisher.declare_due()),  # before tick's link puts
             ("tick", lambda now, quiet: self._execute(self.core.tick(now))),
-            ("alive", lambda now, quiet: self.publisher.declare_due()),
             ("mavlink_out", lambda now, quiet: quiet or self.mavlink_out.tick(now)),
             ("persist", lambda now, quiet: self.persistence.tick(now)),
             ("survey", lambda now, quiet: quiet or self.survey.tick(now)),

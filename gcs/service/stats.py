@@ -23,6 +23,8 @@ class ServiceStats:
     command_errors: int = 0
     notices: int = 0
     publish_errors: int = 0
+    #: Link reports not put: their vessel's token and publisher were still to declare.
+    links_deferred: int = 0
     #: Exceptions the loop caught and survived, by where and kind ("tick:KeyError", ...).
     faults: dict[str, int] = field(default_factory=dict)
 

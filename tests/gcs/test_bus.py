@@ -372,6 +372,20 @@ def test_unchanged_path_is_not_put_again(bus, endpoint):
     assert bus.stats().path_unchanged == 1 and bus.stats().puts_path == 2
 
 
+def test_a_publisher_prepared_ahead_carries_the_first_put(bus, endpoint):
+    with pytest.raises(BusKeyError):
+        bus.prepare(3, "nonsense")
+    bus.prepare(3, "link")
+    bus.prepare(3, "link")  # idempotent
+    with client(endpoint) as c:
+        col = Collector()
+        c.declare_subscriber("oceano/test/vessel/*/link", col)
+        barrier(c, "test")
+        assert bus.put(3, "link", {"n": 1}) is True
+        assert col.wait(lambda items: len(items) >= 1)
+    assert decoded(col.items[0])["n"] == 1 and bus.stats().puts_link == 1
+
+
 # ------------------------------------------------------------------ liveliness
 
 

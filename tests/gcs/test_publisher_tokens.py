@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gcs.core import Alive
+from gcs.core import Alive, Publish
 from gcs.service.publisher import TOKENS_PER_STEP, FleetPublisher
 from gcs.service.states import StatesWriter
 from gcs.service.stats import ServiceStats
@@ -21,6 +21,12 @@ class _Bus:
     def forget(self, vid: int) -> None:
         self.calls.append(("forget", vid))
 
+    def prepare(self, vid: int, kind: str) -> None:
+        self.calls.append((f"prepare {kind}", vid))
+
+    def put(self, vid: int, kind: str, payload: dict) -> None:
+        self.calls.append((f"put {kind}", vid))
+
 
 def _publisher(bus: _Bus, listening: list[bool]) -> FleetPublisher:
     return FleetPublisher(
@@ -38,7 +44,8 @@ def test_a_thousand_found_at_once_are_declared_four_a_step_oldest_first() -> Non
     while pub.declare_due():
         steps += 1
     assert TOKENS_PER_STEP == 4 and steps == 250  # 2.5 s of 10 ms steps
-    assert bus.calls == [("declare", vid) for vid in range(1, 1001)]
+    assert bus.calls[:2] == [("declare", 1), ("prepare link", 1)]  # its link report's publisher
+    assert bus.calls[::2] == [("declare", vid) for vid in range(1, 1001)]
     assert pub.declare_due() == 0
 
 
@@ -52,7 +59,7 @@ def test_a_vessel_lost_before_its_turn_never_gets_a_token_one_lost_after_loses_i
     pub.alive(Alive(2, False))  # declared: withdrawn
     pub.forget(6)
     assert pub.declare_due() == 0
-    assert bus.calls == [
+    assert [c for c in bus.calls if c[0] != "prepare link"] == [
         ("declare", 1),
         ("declare", 2),
         ("declare", 3),
@@ -70,3 +77,18 @@ def test_a_standby_declares_nothing_even_of_vessels_found_before_it_stood_by() -
     listening[0] = True
     pub.alive(Alive(8, True))
     assert pub.declare_due() == 0 and bus.calls == [] and pub.pending == {}
+
+
+def test_the_link_report_of_a_vessel_waiting_for_its_token_is_not_put_the_next_is() -> None:
+    bus = _Bus()
+    pub = _publisher(bus, [False])
+    for vid in (1, 2, 3, 4, 5):
+        pub.alive(Alive(vid, True))
+    pub.declare_due()
+    for vid in (1, 5):
+        pub.publish(Publish("link", vid, {"vessel": vid}))
+    assert pub.stats.links_deferred == 1 and bus.calls[-1] == ("put link", 1)
+    pub.declare_due()
+    pub.publish(Publish("link", 5, {"vessel": 5}))
+    assert pub.stats.links_deferred == 1 and bus.calls[-1] == ("put link", 5)
+    assert pub.stats.published["link"] == 3
