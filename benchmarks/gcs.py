@@ -28,6 +28,7 @@ against a steady second's (the median of the per-second p99 from second 2 on).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import socket
@@ -101,6 +102,11 @@ def main() -> None:
     ap.add_argument(
         "--frame-period", type=float, default=12.0, help="s between a vessel's depth frames"
     )
+    ap.add_argument(
+        "--in-process",
+        action="store_true",
+        help="no processes, no wall clock: the GCS's work per simulated second (see in_process)",
+    )
     args = ap.parse_args()
     if not 1 <= args.vessels <= PER_NETWORK * 100:
         raise SystemExit(f"--vessels: 1 to {PER_NETWORK * 100}")
@@ -151,6 +157,10 @@ def main() -> None:
             depth_frames += 1
             depth_bytes += len(frame)
         plan.append((offset_s, vessel_id(network, k + 1), end_ms, frame, network, n < 0))
+    if args.in_process:
+        in_process(args, plan, extra)
+        tmp.cleanup()
+        return
     # The subscriber is a process of its own, as a console is: its Python never competes with
     # the load generator's for the interpreter lock, so the tail is the GCS's and Zenoh's.
     out_file = Path(tempfile.gettempdir()) / f"oceano-bench-{os.getpid()}.txt"
@@ -263,6 +273,98 @@ def main() -> None:
         f"zenoh's threads {(cpu - main_cpu) / span:.0%}); "
         f"load generator {gen_cpu / args.seconds:.0%}, subscriber {sub_cpu / span:.0%} of one core"
     )
+
+
+STEP_PHASES = ("alive", "tick", "mavlink_out", "persist", "survey", "words", "mesh")
+
+
+def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
+    """The same frames through an in-process ``GcsService`` on a simulated clock: each frame at
+    its planned time, the loop's steps every ``TICK_S`` between them, each frame's fuse run
+    once its datagram is handled (as the loop does for a datagram alone). Per simulated second it
+    prints the loop thread's CPU (ms) by phase (telemetry and depth frames, each step), what the
+    bus declared (publishers, liveliness tokens) and put, and the longest single units of work
+    (a frame or a step, ms of CPU): a unit of 20 ms delays every frame that arrives during it.
+    No subscriber and no wall clock: these are work counts, not latencies, and they hold on a
+    loaded machine far better than the latencies do (CPU time still swells under load)."""
+    import asyncio
+    from collections import defaultdict
+
+    from gcs.bus import BusConfig, FleetBus
+    from gcs.cli.gcs import add_arguments, build_config
+    from gcs.service.shell import TICK_S, GcsService
+
+    networks = -(-args.vessels // PER_NETWORK)
+    argv = [a for n in range(networks) for a in ("--link", f"udpin:127.0.0.1:0?network={n}")]
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    cfg = build_config(parser.parse_args([*argv, "--fleet", "bench", "--lost-after", "30", *extra]))
+    now = [100.0]
+    cpu: dict[int, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    units: dict[int, list[tuple[float, str]]] = defaultdict(list)
+    bus_at: dict[int, tuple] = {}
+
+    def timed(second: int, name: str, f, *a) -> None:
+        c0 = time.thread_time()
+        f(*a)
+        dt = 1000 * (time.thread_time() - c0)
+        cpu[second][name] += dt
+        units[second].append((dt, name))
+
+    async def drive() -> None:
+        with FleetBus(BusConfig(fleet="bench", listen=("tcp/127.0.0.1:0",))) as bus:
+            service = GcsService(cfg, bus=bus, clock=lambda: now[0], wall=lambda: 1.7e9 + now[0])
+            await service.start()
+            names = [f"link{n}" for n in range(networks)]
+            steps = service._steps
+            next_tick, second = 0.0, -1
+            for offset_s, _vid, _end_ms, frame, network, telemetry in plan:
+                while next_tick <= offset_s:
+                    now[0] = 100.0 + next_tick
+                    for name, step in steps:
+                        timed(int(next_tick), name, step, now[0], False)
+                    next_tick += TICK_S
+                if int(offset_s) != second:
+                    second = int(offset_s)
+                    bus_at[second] = dataclasses.astuple(bus.stats())
+                now[0] = 100.0 + offset_s
+                addr = ("127.0.0.1", 40000 + network)
+                kind = "telemetry" if telemetry else "depth"
+                # the datagram, then the fuse the loop runs once it has read what had arrived
+                timed(second, kind, service.radio._on_data, names[network], frame, addr)
+                timed(second, kind, service.fuse._flush)
+                service.fuse._scheduled = False
+            bus_at[second + 1] = dataclasses.astuple(bus.stats())
+            fields = [f.name for f in dataclasses.fields(bus.stats())]
+            service.close()
+        totals = {}
+        print(
+            f"in process: {args.vessels} vessels, {len(plan)} frames over {args.seconds:g} s of "
+            "simulated time; per second: the loop thread's CPU ms (frames, steps), what the bus "
+            "declared and put, the longest units of work (ms CPU)"
+        )
+        for k in sorted(cpu):
+            if k + 1 not in bus_at or k not in bus_at:
+                continue
+            c = cpu[k]
+            d = {f: b - a for f, a, b in zip(fields, bus_at[k], bus_at[k + 1], strict=True)}
+            totals[k] = sum(c.values())
+            steps_ms = " ".join(f"{n} {c[n]:.0f}" for n in STEP_PHASES if c.get(n, 0) >= 0.5)
+            longest = ", ".join(f"{n} {ms:.1f}" for ms, n in sorted(units[k], reverse=True)[:4])
+            print(
+                f"  {k}: {totals[k]:.0f} ms (telemetry {c['telemetry']:.0f}, depth "
+                f"{c['depth']:.0f}; {steps_ms}); declared {d['publishers']} publishers, "
+                f"{d['alive_tokens']} tokens; {d['puts_state']} states put; longest {longest}"
+            )
+        steady = [v for k, v in totals.items() if k >= 2]
+        if 0 in totals and steady:
+            median = float(np.median(steady))
+            print(
+                f"found second: {totals[0]:.0f} ms of CPU, a steady second's (median of seconds "
+                f"2-{max(totals)}) {median:.0f} ms: ratio {totals[0] / median:.2f}"
+            )
+
+    asyncio.run(drive())
 
 
 if __name__ == "__main__":

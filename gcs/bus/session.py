@@ -67,6 +67,8 @@ class BusStats:
     #: ``MAX_COMMAND_DEPTH``.
     commands_refused: int = 0
     alive_tokens: int = 0
+    #: Vessel keys with a publisher declared (``state``, ``path``, ``link``: one each).
+    publishers: int = 0
     #: Sessions (logins) the login gate let through and refused (:class:`gcs.bus.gate.GateStats`).
     sessions_admitted: int = 0
     sessions_refused_rate: int = 0
@@ -507,6 +509,7 @@ class FleetBus:
         with self._lock:
             counts = dict(self._counts)
             counts["alive_tokens"] = len(self._tokens)
+            counts["publishers"] = len(self._slots)
         for gate in self._gates:
             for name, value in vars(gate.stats()).items():
                 counts[name] += value

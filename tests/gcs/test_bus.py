@@ -384,6 +384,7 @@ def test_a_publisher_prepared_ahead_carries_the_first_put(bus, endpoint):
         assert bus.put(3, "link", {"n": 1}) is True
         assert col.wait(lambda items: len(items) >= 1)
     assert decoded(col.items[0])["n"] == 1 and bus.stats().puts_link == 1
+    assert bus.stats().publishers == 1  # one key, declared once
 
 
 # ------------------------------------------------------------------ liveliness
