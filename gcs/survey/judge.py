@@ -160,11 +160,16 @@ def holidays_of(
     if count:
         sizes = np.bincount(labels.ravel(), minlength=count + 1)[1:]
         order = np.argsort(-sizes, kind="stable")
+        # Each outline from its group's bounding box, not the whole grid: 50 masks of the whole
+        # grid were most of the cost (48 -> 10 ms for 238 holidays on a 400 x 300 grid).
+        boxes = ndimage.find_objects(labels, max_label=count)
         for rank, lab in enumerate(order.tolist()):
             n = int(sizes[lab])
             poly = None
             if rank < max_polygons:
-                poly = _cells_polygon(labels == lab + 1, i0, j0, cell_m)
+                rows, cols = boxes[lab]
+                mask = labels[rows, cols] == lab + 1
+                poly = _cells_polygon(mask, i0 + cols.start, j0 + rows.start, cell_m)
             out.append(Holiday(n, n * cell_m * cell_m, poly))
     return out
 
@@ -173,15 +178,22 @@ def _cells_polygon(
     mask: NDArray[np.bool_], i0: int, j0: int, cell_m: float
 ) -> Polygon | MultiPolygon:
     """The union of the cells of ``mask`` (rows j, columns i, from ``(i0, j0)``) as one polygon:
-    each row's runs as boxes, unioned."""
+    each row's runs, the same run in consecutive rows as one box, the boxes unioned (fewer boxes
+    for GEOS: a lane's block of 7 rows is one box, not 7)."""
     padded = np.pad(mask, ((0, 0), (1, 1))).astype(np.int8)
     d = np.diff(padded, axis=1)
     r0, c0 = np.nonzero(d == 1)
     _, c1 = np.nonzero(d == -1)  # the same rows, in the same order
-    x0 = (i0 + c0) * cell_m
-    x1 = (i0 + c1) * cell_m
-    y0 = (j0 + r0) * cell_m
-    geom = shapely.union_all(shapely.box(x0, y0, x1, y0 + cell_m))
+    order = np.lexsort((r0, c1, c0))  # by run (c0, c1), then row
+    r0, c0, c1 = r0[order], c0[order], c1[order]
+    first = np.ones(len(r0), bool)  # a run that does not continue the one in the row below
+    first[1:] = (c0[1:] != c0[:-1]) | (c1[1:] != c1[:-1]) | (r0[1:] != r0[:-1] + 1)
+    start = np.flatnonzero(first)
+    rows = np.diff(np.append(start, len(r0)))  # rows each box spans
+    x0 = (i0 + c0[start]) * cell_m
+    x1 = (i0 + c1[start]) * cell_m
+    y0 = (j0 + r0[start]) * cell_m
+    geom = shapely.union_all(shapely.box(x0, y0, x1, y0 + rows * cell_m))
     if isinstance(geom, (Polygon, MultiPolygon)):
         return geom
     return Polygon()

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+import shapely
 from shapely.geometry import box
 
 from dialect.soundings import CellSummary
@@ -323,3 +324,24 @@ def test_the_survey_record_carries_its_grid_and_refuses_a_corrupt_one():
     doc["grid"]["data"] = doc["grid"]["data"][:100]
     with pytest.raises(SurveyError, match="survey record 's1': grid"):
         from_record(doc)
+
+
+def test_a_holiday_outline_is_the_union_of_its_cells_whatever_the_blocks() -> None:
+    """Runs merged across rows and outlines cut from each group's bounding box: every outline
+    covers exactly its group's cells (area, and the cell centres in and out)."""
+    from gcs.survey.judge import holidays_of
+
+    rng = np.random.default_rng(3)
+    bad = rng.random((40, 60)) < 0.55
+    bad[5:12, 10:50] = True  # a block: one box of 7 rows
+    cell_m = 5.0
+    hol = holidays_of(bad, -7, 11, cell_m, max_polygons=1000)
+    assert sum(h.cells for h in hol) == int(bad.sum())
+    assert [h.cells for h in hol] == sorted((h.cells for h in hol), reverse=True)
+    inside = np.zeros_like(bad)
+    jj, ii = np.mgrid[0:40, 0:60]
+    xc, yc = (ii - 7 + 0.5) * cell_m, (jj + 11 + 0.5) * cell_m
+    for h in hol:
+        assert h.polygon is not None and abs(h.polygon.area - h.area_m2) < 1e-6
+        inside |= shapely.contains_xy(h.polygon, xc, yc)
+    assert np.array_equal(inside, bad)
