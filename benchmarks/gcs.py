@@ -281,7 +281,7 @@ STEP_PHASES = ("alive", "tick", "mavlink_out", "persist", "survey", "words", "me
 def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
     """The same frames through an in-process ``GcsService`` on a simulated clock: each frame at
     its planned time, the loop's steps every ``TICK_S`` between them, each frame's fuse run
-    once its datagram is handled (as the loop does for a datagram alone). Per simulated second it
+    by the loop once its datagram is handled (as for a datagram alone). Per simulated second it
     prints the loop thread's CPU (ms) by phase (telemetry and depth frames, each step), what the
     bus declared (publishers, liveliness tokens) and put, and the longest single units of work
     (a frame or a step, ms of CPU): a unit of 20 ms delays every frame that arrives during it.
@@ -316,7 +316,7 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
             service = GcsService(cfg, bus=bus, clock=lambda: now[0], wall=lambda: 1.7e9 + now[0])
             await service.start()
             names = [f"link{n}" for n in range(networks)]
-            steps = service._steps
+            steps = service.steps
             next_tick, second = 0.0, -1
             for offset_s, _vid, _end_ms, frame, network, telemetry in plan:
                 while next_tick <= offset_s:
@@ -331,9 +331,12 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
                 addr = ("127.0.0.1", 40000 + network)
                 kind = "telemetry" if telemetry else "depth"
                 # the datagram, then the fuse the loop runs once it has read what had arrived
-                timed(second, kind, service.radio._on_data, names[network], frame, addr)
-                timed(second, kind, service.fuse._flush)
-                service.fuse._scheduled = False
+                c0 = time.thread_time()
+                service.radio.on_data(names[network], frame, addr)
+                await asyncio.sleep(0)  # the loop runs the fuse the datagram asked for
+                dt = 1000 * (time.thread_time() - c0)
+                cpu[second][kind] += dt
+                units[second].append((dt, kind))
             bus_at[second + 1] = dataclasses.astuple(bus.stats())
             fields = [f.name for f in dataclasses.fields(bus.stats())]
             service.close()

@@ -92,16 +92,15 @@ class RadioLinks:
         )
 
     async def open(self, name: str, lc: LinkConfig) -> None:
-        link = await open_link(
-            lc.url, lambda data, addr, name=name: self._on_data(name, data, addr)
-        )
+        link = await open_link(lc.url, lambda data, addr, name=name: self.on_data(name, data, addr))
         self.links[name] = link
         self.core.add_link(
             name, datagram=is_datagram(link), network=lc.network, accept_unsigned=lc.accept_unsigned
         )
         log.info("link %s: %s (%s, network %d)", name, lc.url, lc.kind, lc.network)
 
-    def _on_data(self, name: str, data: bytes, addr: Any) -> None:
+    def on_data(self, name: str, data: bytes, addr: Any) -> None:
+        """A datagram (or a serial read) of link ``name`` from ``addr``: parsed, logged, handled."""
         self.stats.datagrams += 1
         now_s = self.clock()
         try:

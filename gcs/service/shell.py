@@ -196,7 +196,7 @@ class GcsService:
 
     # --------------------------------------------------------------------- loop
     async def start(self) -> None:
-        """Open everything, then ready (:meth:`run`; a benchmark may drive ``_steps`` itself)."""
+        """Open everything, then ready (:meth:`run`; a benchmark may drive ``steps`` itself)."""
         self.fuse.bind(asyncio.get_running_loop())
         await self._open()
         # Priced at the core's own steps: the default's left a found fleet 8 pricings (14-37 ms).
@@ -210,7 +210,7 @@ class GcsService:
         self.narrator.started(self.clock())
         self.ready.set()
         # A standby's MAVLink out and survey wait: the primary's speak for the fleet.
-        self._steps = (
+        self.steps = (
             ("alive", lambda now, quiet: self.publisher.declare_due()),  # before tick's link puts
             ("tick", lambda now, quiet: self._execute(self.core.tick(now))),
             ("mavlink_out", lambda now, quiet: quiet or self.mavlink_out.tick(now)),
@@ -226,7 +226,7 @@ class GcsService:
             while not stop.is_set():
                 now, quiet = self.clock(), self._standing_by  # read once, before tick
                 # One bad input or one bug never stops the loop: each step is survived and counted.
-                for where, step in self._steps:
+                for where, step in self.steps:
                     try:
                         step(now, quiet)
                     except Exception as exc:
