@@ -2,6 +2,7 @@
 
     python benchmarks/gcs.py [--vessels 1000] [--rate 5] [--batch 5] [--seconds 20]
                              [--no-summaries] [--cells-per-frame 31] [--frame-period 12]
+                             [--in-process]
 
 Starts ``oceano gcs`` as its own process (embedded Zenoh router, no tlog), sends every
 vessel's OCEANO_SAMPLE_BATCH frames over UDP on loopback from this process, and subscribes to
@@ -23,6 +24,9 @@ there: the core decodes every vessel's frames, and the live grid merges those of
 boats (a survey takes at most 64: its first 64 vessels). The first second is the one in which
 the GCS finds the whole fleet; the script prints each second's p99 and the first second's
 against a steady second's (the median of the per-second p99 from second 2 on).
+
+``--in-process`` runs none of this: the same frames through an in-process service on a simulated
+clock, for the work of each second rather than its latencies (:func:`in_process`).
 """
 
 from __future__ import annotations
