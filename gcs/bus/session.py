@@ -67,6 +67,8 @@ class BusStats:
     #: ``MAX_COMMAND_DEPTH``.
     commands_refused: int = 0
     alive_tokens: int = 0
+    #: Vessel keys with a publisher declared (``state``, ``path``, ``link``: one each).
+    publishers: int = 0
     #: Sessions (logins) the login gate let through and refused (:class:`gcs.bus.gate.GateStats`).
     sessions_admitted: int = 0
     sessions_refused_rate: int = 0
@@ -293,6 +295,15 @@ class FleetBus:
                 self._counts["nonfinite_replaced"] += 1
         return True
 
+    def prepare(self, vessel: int, kind: str) -> None:
+        """Declare the publisher of ``vessel``'s ``kind`` ahead of its first put (which would
+        declare it otherwise): a caller that paces declarations (:mod:`gcs.service.publisher`)
+        takes them out of the put. Idempotent."""
+        if kind not in KINDS:
+            raise BusKeyError(f"kind={kind!r}: must be one of {KINDS}")
+        if (kind, vessel) not in self._slots:
+            self._slot(self._require_open(), kind, vessel)
+
     def put_survey(self, survey_id: str, kind: str, payload: Mapping[str, Any]) -> None:
         """Put a survey payload on ``survey/<id>/<kind>`` (:data:`~gcs.bus.keys.SURVEY_KINDS`), on
         change."""
@@ -498,6 +509,7 @@ class FleetBus:
         with self._lock:
             counts = dict(self._counts)
             counts["alive_tokens"] = len(self._tokens)
+            counts["publishers"] = len(self._slots)
         for gate in self._gates:
             for name, value in vars(gate.stats()).items():
                 counts[name] += value
