@@ -12,6 +12,7 @@ mission uplink shares (its counters), :class:`StoredPath` what a mission resumes
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -112,6 +113,32 @@ class MissionBook:
             "failures": self.failures,
             "last_ack_delay_s": self.last_ack_delay_s,
         }
+
+
+def first_window_latency_s(
+    cycle_s: float,
+    uplink_bytes_per_cycle: int,
+    gcs_slot_s: float,
+    window_bytes: int,
+    windows_ahead: float = 1.0,
+) -> float:
+    """The time (s) from a path's planning to its first window heard by the boat, expected.
+
+    The model, a slotted link's: the GCS sends only in its slot, once a cycle of ``cycle_s``;
+    a path planned at a random moment of the cycle waits half a cycle on average for the next
+    slot. There the uplink's ``uplink_bytes_per_cycle`` go round robin to the vessels with
+    something to send, so the window of the last of ``windows_ahead`` paths planned together
+    (each ``window_bytes`` with whatever goes before it, e.g. the AUTO command) is sent in the
+    ``ceil(windows_ahead * window_bytes / uplink_bytes_per_cycle)``-th slot, and heard by the end
+    of that slot (``gcs_slot_s``). The caller passes the mean rank of a boat among the paths
+    planned together, ``(n + 1) / 2``. Not counted: a lost window costs its timeout
+    (:meth:`UplinkTiming.timeout`, about two cycles) once in ``1 / loss`` tries, which leaves
+    the boat past the point planned from, on the new path where its first window starts
+    (:meth:`PathUplink.start_near`), rather than short of it.
+    """
+    per_cycle = max(int(uplink_bytes_per_cycle), 1)
+    slots = max(math.ceil(max(windows_ahead, 1.0) * max(window_bytes, 1) / per_cycle - 1e-9), 1)
+    return 0.5 * cycle_s + (slots - 1) * cycle_s + gcs_slot_s
 
 
 #: :meth:`PathUplink.start_near`: how far from the path (m) and how far along it (points) a

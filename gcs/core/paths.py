@@ -7,11 +7,22 @@ outside a geofence. :func:`join` starts a plan from where the vessel is, :func:`
 plans it leaving the way the vessel points, and :func:`wire_points` turns a planned path into
 the sub-waypoints the uplinks carry. Every refusal is a :class:`~gcs.core.commands.CommandError`
 naming the vessel and the field.
+
+**Splices.** A path replanned for a boat under way (a survey's lines moved) reaches it only when
+its first window comes up the link, seconds later, while the boat sails on along the path it
+holds. :func:`ahead_on_path` walks that path ahead of the boat by a time (the first window's
+expected latency, :func:`gcs.uplink.first_window_latency_s`) and gives the point and heading
+there; a new path whose first waypoint lies on the held path ahead of the boat
+(:func:`splice_heading`) is planned from that point on the held path's heading, not joined to
+the boat's position: the new path continues the old one, with no transit back to where the boat
+was when it was planned.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -20,6 +31,7 @@ from planner import GeoOrigin, Mission, PlannedPath, VehicleLimits, plan_path
 from planner.errors import PlannerError
 from planner.start import start_from_pose
 
+from ..uplink import PathUplink
 from .commands import MAX_OFFSET_M, CommandError
 from .model import CoreConfig, Vessel
 
@@ -31,6 +43,27 @@ if TYPE_CHECKING:
 MAX_POSITION_M = 20_971.0
 #: A fused heading less certain than this (1 sigma, rad) is not planned from (no compass yet).
 START_HEADING_SIGMA_RAD = 0.2
+#: A new path's first waypoint this close (m) to the path a boat holds, ahead of its progress, is
+#: a splice (:func:`splice_heading`): the desk puts it on the held path to the centimetre.
+SPLICE_TOLERANCE_M = 0.25
+#: :func:`ahead_on_path` looks for the boat this many sub-waypoints around its reported progress
+#: (the progress comes in the boat's slot, a cycle or so behind its fused position).
+SPLICE_SEARCH_POINTS = 40
+#: Below this speed reference (m/s) a sub-waypoint is walked at it (a path's last point is 0).
+SPLICE_MIN_SPEED_MPS = 0.3
+
+
+@dataclass(frozen=True)
+class Ahead:
+    """Where a boat will be on the path it holds (:func:`ahead_on_path`): local ENU (m), the
+    path's heading there (rad, ENU), the metres walked from the boat's projection onto the path,
+    and whether the walk stopped at the last sub-waypoint the boat holds (``bounded``)."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+    ahead_m: float
+    bounded: bool
 
 
 def check_extent(vid: int, wps: np.ndarray, spacing_m: float, closed: bool, c: CoreConfig) -> None:
@@ -119,6 +152,91 @@ def join(v: Vessel, waypoints: np.ndarray, join_distance_m: float) -> np.ndarray
     return np.vstack((here, waypoints))
 
 
+def ahead_on_path(
+    points: np.ndarray, from_index: int, xy_m: tuple[float, float], seconds: float, end: int
+) -> Ahead:
+    """Where a boat at ``xy_m`` (local ENU, m) sailing the sub-waypoints ``points`` ((M, 3): x m,
+    y m, speed m/s) will be ``seconds`` (s) from now.
+
+    The boat is put on the path at its projection onto the legs within
+    :data:`SPLICE_SEARCH_POINTS` of ``from_index`` (its reported progress), and walked along the
+    legs at each leg's speed reference (the speed the boat is told to sail there: slower in the
+    turns), at least :data:`SPLICE_MIN_SPEED_MPS`; never past index ``end - 1``, the last
+    sub-waypoint it holds, where it stops (``bounded``).
+    """
+    pts = np.asarray(points, float)
+    last = min(int(end), len(pts)) - 1
+    lo = max(min(int(from_index), last) - 1, 0)
+    if last < 1 or lo >= last:
+        k = max(last, 0)
+        h = _leg_heading(pts, max(k - 1, 0))
+        return Ahead(float(pts[k, 0]), float(pts[k, 1]), h, 0.0, True)
+    hi = min(lo + SPLICE_SEARCH_POINTS, last)
+    a, d = pts[lo:hi, :2], np.diff(pts[lo : hi + 1, :2], axis=0)
+    l2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
+    q = np.asarray(xy_m, float) - a
+    t = np.clip(np.einsum("ij,ij->i", q, d) / l2, 0.0, 1.0)
+    j = int(np.argmin(np.hypot(*(q - t[:, None] * d).T)))
+    k, frac = lo + j, float(t[j])  # on leg k (points k -> k + 1), frac of the way along it
+    left, walked = max(float(seconds), 0.0), 0.0
+    while True:
+        leg = float(np.hypot(*(pts[k + 1, :2] - pts[k, :2])))
+        rest = (1.0 - frac) * leg
+        v = max(float(pts[k, 2]), SPLICE_MIN_SPEED_MPS)
+        if rest >= v * left:  # it gets there on this leg
+            frac += v * left / max(leg, 1e-12)
+            walked += v * left
+            p = pts[k, :2] + frac * (pts[k + 1, :2] - pts[k, :2])
+            return Ahead(float(p[0]), float(p[1]), _leg_heading(pts, k), walked, False)
+        left -= rest / v
+        walked += rest
+        k, frac = k + 1, 0.0
+        if k >= last:
+            h = _leg_heading(pts, last - 1)
+            return Ahead(float(pts[last, 0]), float(pts[last, 1]), h, walked, True)
+
+
+def _leg_heading(pts: np.ndarray, k: int) -> float:
+    """The heading (rad, ENU) of leg ``k`` (points k -> k + 1) of ``pts``; 0 for a lone point."""
+    if len(pts) < 2:
+        return 0.0
+    k = min(max(k, 0), len(pts) - 2)
+    dx, dy = pts[k + 1, :2] - pts[k, :2]
+    return math.atan2(float(dy), float(dx))
+
+
+def splice_heading(v: Vessel, waypoints: np.ndarray) -> float | None:
+    """The held path's heading (rad, ENU) where ``waypoints[0]`` lies on the path vessel ``v``
+    holds, ahead of its progress (within :data:`SPLICE_TOLERANCE_M`), or None: a splice.
+
+    Only for an oceano boat sailing its path (not finished); the legs searched run from the one
+    before its reported progress to the last sub-waypoint it holds (it stops there).
+    """
+    path = v.path
+    if (
+        not isinstance(path, PathUplink)
+        or v.fused is None
+        or path.finished
+        or waypoints.ndim != 2
+        or len(waypoints) < 2
+    ):
+        return None
+    last = min(path.held_end, path.total) - 1
+    lo = max(path.current_index - 1, 0)
+    if last - lo < 1:
+        return None
+    pts = path.points[lo : last + 1, :2]
+    a, d = pts[:-1], np.diff(pts, axis=0)
+    l2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
+    q = np.asarray(waypoints[0], float) - a
+    t = np.clip(np.einsum("ij,ij->i", q, d) / l2, 0.0, 1.0)
+    off = np.hypot(*(q - t[:, None] * d).T)
+    j = int(np.argmin(off))
+    if off[j] > SPLICE_TOLERANCE_M:
+        return None
+    return _leg_heading(pts, j)
+
+
 def plan_from_pose(
     v: Vessel,
     waypoints: np.ndarray,
@@ -126,6 +244,7 @@ def plan_from_pose(
     spacing_m: float,
     closed: bool = False,
     check: Callable[[PlannedPath], None] | None = None,
+    heading_rad: float | None = None,
 ) -> tuple[PlannedPath, str | None]:
     """Plan ``waypoints`` (the first where the vessel is: :func:`join`) leaving the way it points.
 
@@ -135,6 +254,9 @@ def plan_from_pose(
     leaves along the fused heading and a planned turn within ``limits``
     (:func:`planner.start.start_from_pose`) brings it onto the path. ``check`` (raising
     :class:`CommandError`, e.g. :func:`check_path`) is run on the path returned.
+
+    ``heading_rad`` (rad, ENU): leave on this heading instead of the fused one (a splice:
+    :func:`splice_heading`, the held path's heading where the new path begins).
 
     Planned as given instead: a closed loop (the turn would become part of every lap), a
     vessel whose heading is not known to :data:`START_HEADING_SIGMA_RAD`, and a start turn
@@ -149,15 +271,14 @@ def plan_from_pose(
         From ``check``, on the path as given.
     """
     f, note = v.fused, None
-    if (
+    if heading_rad is None and (
         f is not None
-        and not closed
-        and waypoints.ndim == 2
-        and len(waypoints) >= 2
         and np.isfinite(f.heading_rad)
         and f.sigma_heading_rad <= START_HEADING_SIGMA_RAD
     ):
-        posed = start_from_pose(waypoints, float(f.heading_rad), limits)
+        heading_rad = float(f.heading_rad)
+    if heading_rad is not None and not closed and waypoints.ndim == 2 and len(waypoints) >= 2:
+        posed = start_from_pose(waypoints, heading_rad, limits)
         if len(posed) > len(waypoints):
             try:
                 path = plan_path(posed, limits, spacing_m=spacing_m, closed=closed)
@@ -188,13 +309,24 @@ def plan_waypoints(
     field: str = "waypoints",
 ) -> tuple[PlannedPath, str | None]:
     """Plan ``waypoints_xy_m`` (local ENU, m) for ``v`` from its pose, every check applied:
-    the path and its notice, or a CommandError naming ``what`` and the verb's ``field``."""
+    the path and its notice, or a CommandError naming ``what`` and the verb's ``field``. A path
+    that begins on the path ``v`` holds, ahead of it, is a splice: planned from there on that
+    path's heading (:func:`splice_heading`), not joined to where the vessel is."""
     spacing = spacing_m or c.spacing_m
-    wps = join(v, np.asarray(waypoints_xy_m, float), c.join_distance_m)
+    wps = np.asarray(waypoints_xy_m, float)
+    spliced = None if closed else splice_heading(v, wps)
+    if spliced is None:
+        wps = join(v, wps, c.join_distance_m)
     check_extent(v.vid, wps, spacing, closed, c)
     try:
         return plan_from_pose(
-            v, wps, limits or c.limits, spacing, closed, lambda p: check_path(v.vid, p, c, geofence)
+            v,
+            wps,
+            limits or c.limits,
+            spacing,
+            closed,
+            lambda p: check_path(v.vid, p, c, geofence),
+            heading_rad=spliced,
         )
     except PlannerError as exc:
         raise CommandError(
@@ -249,11 +381,15 @@ def wire_points(path: PlannedPath) -> np.ndarray:
 
 __all__ = [
     "MAX_POSITION_M",
+    "SPLICE_TOLERANCE_M",
     "START_HEADING_SIGMA_RAD",
+    "Ahead",
+    "ahead_on_path",
     "check_extent",
     "check_path",
     "join",
     "plan_from_pose",
     "same_frame",
+    "splice_heading",
     "wire_points",
 ]

@@ -39,6 +39,21 @@ taken from it but for a reason):
   line done, or the holidays below the stated bound, :attr:`SurveyBook.complete`), or nothing a
   boat can reach left to sail; the status says which (``completion``, in words).
 
+**Splices.** A route replanned for a boat under way reaches it only when its first window comes
+up the link; meanwhile the boat sails on along the path it holds. So a moving boat's route is
+planned from where it will be then (:meth:`SurveyDesk.start_pose`): its held path walked ahead
+by the first window's expected latency (:func:`gcs.uplink.first_window_latency_s`: half a cycle
+to the GCS slot, then the slots that the windows (and the ARM and AUTO commands with each) of the
+boats replanned together take, for a boat of mean rank among them), never past the last
+sub-waypoint it holds, on that path's heading there. The core plans a path that begins on the
+held path as a splice (:func:`gcs.core.paths.splice_heading`): the new path continues the old
+one, no transit back to where the boat was when it was planned. Counted: ``splices`` and
+``spliced_m`` (metres walked ahead). A reallocation for a boat lost or back also waits while
+any of the survey's boats has not taken its channel's current link plan (``link_waits``, at
+most :data:`LINK_WAIT_MAX_S`): the slot of a lost boat is given back about when its lines move,
+and until the plan is taken the uplink carries setup, not windows (a boat then reached its held
+end and waited there 36 m off its new path for its first window).
+
 The operator's ``{"verb": "survey", "action": "infill", "id": ...}`` gives infill at once to the
 boats named (default: the survey's boats not lost), whatever they sail; ``action: "grid"`` asks
 for full tiles at the next put.
@@ -54,7 +69,11 @@ import numpy as np
 from dialect.units import enu_from_compass_deg
 
 from ..core import Alive, CommandError, Notice, Publish, Soundings
+from ..core.core import MODE_AUTO
+from ..core.paths import ahead_on_path
+from ..core.transmit import WINDOW_OVERHEAD_BYTES, WINDOW_POINT_BYTES
 from ..errors import OperatorFileError, SurveyError
+from ..uplink import PathUplink, first_window_latency_s
 from .book import SurveyBook
 from .keel import KeelAlert, KeelWatch
 from .record import coverage_payload, lines_payload, plan_payload
@@ -66,6 +85,16 @@ POLICIES = ("auto", "manual")
 RETRY_S = 30.0
 #: A boat whose lines went to the others is back once heard again this long without a loss (s).
 BACK_AFTER_S = 20.0
+#: A boat slower than this (m/s) is not under way: its route starts where it is, no splice.
+SPLICE_MIN_SPEED_MPS = 0.5
+#: A splice shorter than this (m) is none: the route starts where the boat is.
+SPLICE_MIN_M = 1.0
+#: The ARM and AUTO commands that the core's ``start`` queues with a replanned boat's first window
+#: (two COMMAND_LONG frames, B on the air: MAVLink 2 header and checksum, trailing zeros trimmed).
+COMMAND_FRAME_BYTES = 2 * 44
+#: A loss/back reallocation waits at most this long (s) for the survey's boats to take their
+#: channel's current link plan.
+LINK_WAIT_MAX_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -126,7 +155,14 @@ class SurveyDesk:
         self._next_update_s = -math.inf
         self._out: list[tuple[str, str, dict]] = []
         self._back: dict[int, float] = {}  # boat -> when it was found again (s)
-        self.stats = {"reallocations": 0, "assign_errors": 0, "reallocation_errors": 0}
+        self.stats = {
+            "reallocations": 0,
+            "assign_errors": 0,
+            "reallocation_errors": 0,
+            "splices": 0,
+            "spliced_m": 0.0,
+        }
+        self._link_wait_from: dict[str, float] = {}  # survey -> since when it waits for the link
         self.last_error: str | None = None
         self._dropped: dict[
             str, set[int]
@@ -321,8 +357,64 @@ class SurveyDesk:
             return None
         return float(v.fused.x_m), float(v.fused.y_m), float(v.fused.heading_rad)
 
+    def start_pose(self, vid: int, replanned: int = 1) -> tuple[float, float, float] | None:
+        """Where to plan boat ``vid``'s new route from (local ENU m, rad): where it will be when
+        the first window of it lands, one of ``replanned`` boats planned together (module
+        docstring, *Splices*); a boat not under way on a path it holds: :meth:`position`."""
+        here = self.position(vid)
+        v = self.core.vessels.get(vid)
+        path = None if v is None else v.path
+        if (
+            here is None
+            or not isinstance(path, PathUplink)
+            or path.finished
+            or v.mode != MODE_AUTO
+            or math.hypot(v.fused.vx_mps, v.fused.vy_mps) < SPLICE_MIN_SPEED_MPS
+        ):
+            return here
+        ch = self.core.channels.get(v.network)
+        plan = None if ch is None else ch.plan
+        if plan is None:
+            return here
+        per_cycle = plan.uplink_bytes_per_cycle
+        window = min(WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * path.window_points, per_cycle)
+        latency_s = first_window_latency_s(
+            plan.cycle_s,
+            per_cycle,
+            plan.gcs_slot_s,
+            window + COMMAND_FRAME_BYTES,
+            0.5 * (max(replanned, 1) + 1),
+        )
+        ahead = ahead_on_path(path.points, path.current_index, here[:2], latency_s, path.held_end)
+        if ahead.ahead_m < SPLICE_MIN_M:
+            return here
+        self.stats["splices"] += 1
+        self.stats["spliced_m"] = round(self.stats["spliced_m"] + ahead.ahead_m, 1)
+        return ahead.x_m, ahead.y_m, ahead.heading_rad
+
+    def _link_settled(self, book: SurveyBook, now_s: float) -> bool:
+        """Whether every boat of ``book`` has taken its channel's current link plan (or the
+        survey has waited :data:`LINK_WAIT_MAX_S` for it): until then the uplink carries the
+        plan, not windows."""
+        sid = book.survey_id
+        for vid in sorted(book.boats - set(self.lost)):
+            v = self.core.vessels.get(vid)
+            ch = None if v is None else self.core.channels.get(v.network)
+            plan = None if ch is None else ch.plan
+            if (
+                plan is not None
+                and plan.slot_of(v.sysid) is not None
+                and v.plan_id_acked != plan.plan_id
+            ):
+                since = self._link_wait_from.setdefault(sid, now_s)
+                if now_s - since < LINK_WAIT_MAX_S:
+                    self.stats["link_waits"] = self.stats.get("link_waits", 0) + 1
+                    return False
+        self._link_wait_from.pop(sid, None)
+        return True
+
     def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float) -> list:
-        boats = {v: p for v in vids if (p := self.position(v)) is not None}
+        boats = {v: p for v in vids if (p := self.start_pose(v, len(vids))) is not None}
         book.update()
         try:
             plan = book.allocate(boats)
@@ -457,6 +549,8 @@ class SurveyDesk:
                 continue
             if (gone or back) and now_s < self._calm_until.get(sid, -math.inf):
                 self.stats["calm_waits"] = self.stats.get("calm_waits", 0) + 1
+            elif (gone or back) and not self._link_settled(book, now_s):
+                pass  # the link is being replanned (a lost boat's slot given back): next update
             elif gone or back:
                 self._calm_until[sid] = now_s + wait
                 dropped |= gone
@@ -496,7 +590,7 @@ class SurveyDesk:
     ) -> list:
         """Infill for the boats ``vids`` only (the others' routes untouched); boats given nothing
         hold station, once."""
-        boats = {v: p for v in vids if (p := self.position(v)) is not None}
+        boats = {v: p for v in vids if (p := self.start_pose(v, len(vids))) is not None}
         busy = book.boats - set(boats)
         try:
             plan = book.allocate_infill(boats, busy)
@@ -577,4 +671,4 @@ class SurveyDesk:
             ]
 
 
-__all__ = ["BACK_AFTER_S", "POLICIES", "DeskConfig", "SurveyDesk"]
+__all__ = ["BACK_AFTER_S", "LINK_WAIT_MAX_S", "POLICIES", "DeskConfig", "SurveyDesk"]

@@ -15,7 +15,7 @@ from gcs.demo import DemoConfig, run_demo
 from gcs.demo.analysis import load_path_history, load_states
 from gcs.demo.survey import read_book
 from planner.survey_cover import ALONG_LINE_RAD
-from tests.procs import free_tcp_port
+from tests.procs import free_tcp_port, west_of_the_survey_area
 
 pytestmark = pytest.mark.e2e
 #: How far (m) the metres sailed along a line may stray from the metres the route builder planned
@@ -96,6 +96,7 @@ def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line
     cfg = DemoConfig(
         boats=4,
         survey=True,
+        area=str(west_of_the_survey_area(tmp_path / "west.geojson")),  # half the lines
         sonar=False,  # judged by the tracks (issue 18); the soundings' survey: test_demo_bathymetry
         loss=0.05,
         speed=10.0,
