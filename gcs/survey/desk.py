@@ -45,14 +45,18 @@ planned from where it will be then (:meth:`SurveyDesk.start_pose`): its held pat
 by the first window's expected latency (:func:`gcs.uplink.first_window_latency_s`: half a cycle
 to the GCS slot, then the slots that the windows (and the ARM and AUTO commands with each) of the
 boats replanned together take, for a boat of mean rank among them), never past the last
-sub-waypoint it holds, on that path's heading there. The core plans a path that begins on the
+sub-waypoint it holds, on that path's heading there. The slot's bytes are counted less a join
+window that names released slots (it goes every cycle for two minutes after a slot is given
+back); when no window fits what is left, the boat will stop at its held end, and the route
+starts there (``splices_to_held_end``). The core plans a path that begins on the
 held path as a splice (:func:`gcs.core.paths.splice_heading`): the new path continues the old
 one, no transit back to where the boat was when it was planned. Counted: ``splices`` and
 ``spliced_m`` (metres walked ahead). A reallocation for a boat lost or back also waits while
 any of the survey's boats has not taken its channel's current link plan (``link_waits``, at
 most :data:`LINK_WAIT_MAX_S`): the slot of a lost boat is given back about when its lines move,
-and until the plan is taken the uplink carries setup, not windows (a boat then reached its held
-end and waited there 36 m off its new path for its first window).
+and until every boat has taken the new plan no window goes to any of them (seen in the survey
+demo for 90-120 simulated s: a boat reached its held end and waited there 36 m off its new path).
+Planned after that, a boat stopped at its held end starts its route where it is.
 
 The operator's ``{"verb": "survey", "action": "infill", "id": ...}`` gives infill at once to the
 boats named (default: the survey's boats not lost), whatever they sail; ``action: "grid"`` asks
@@ -70,8 +74,14 @@ from dialect.units import enu_from_compass_deg
 
 from ..core import Alive, CommandError, Notice, Publish, Soundings
 from ..core.core import MODE_AUTO
+from ..core.join import MAX_JOINED
 from ..core.paths import ahead_on_path
-from ..core.transmit import WINDOW_OVERHEAD_BYTES, WINDOW_POINT_BYTES
+from ..core.transmit import (
+    JOIN_FRAME_BYTES,
+    MIN_WINDOW_POINTS,
+    WINDOW_OVERHEAD_BYTES,
+    WINDOW_POINT_BYTES,
+)
 from ..errors import OperatorFileError, SurveyError
 from ..uplink import PathUplink, first_window_latency_s
 from .book import SurveyBook
@@ -94,7 +104,7 @@ SPLICE_MIN_M = 1.0
 COMMAND_FRAME_BYTES = 2 * 44
 #: A loss/back reallocation waits at most this long (s) for the survey's boats to take their
 #: channel's current link plan.
-LINK_WAIT_MAX_S = 60.0
+LINK_WAIT_MAX_S = 120.0
 
 
 @dataclass(frozen=True)
@@ -357,7 +367,9 @@ class SurveyDesk:
             return None
         return float(v.fused.x_m), float(v.fused.y_m), float(v.fused.heading_rad)
 
-    def start_pose(self, vid: int, replanned: int = 1) -> tuple[float, float, float] | None:
+    def start_pose(
+        self, vid: int, now_s: float, replanned: int = 1
+    ) -> tuple[float, float, float] | None:
         """Where to plan boat ``vid``'s new route from (local ENU m, rad): where it will be when
         the first window of it lands, one of ``replanned`` boats planned together (module
         docstring, *Splices*); a boat not under way on a path it holds: :meth:`position`."""
@@ -376,15 +388,24 @@ class SurveyDesk:
         plan = None if ch is None else ch.plan
         if plan is None:
             return here
-        per_cycle = plan.uplink_bytes_per_cycle
-        window = min(WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * path.window_points, per_cycle)
-        latency_s = first_window_latency_s(
-            plan.cycle_s,
-            per_cycle,
-            plan.gcs_slot_s,
-            window + COMMAND_FRAME_BYTES,
-            0.5 * (max(replanned, 1) + 1),
-        )
+        # what the GCS slot leaves for windows: less a join window naming released slots (every
+        # cycle while the plan keeps one; 53 B for one slot, of the 79 B a 10x demo's slot holds)
+        released = ch.released_ids(now_s)
+        join = JOIN_FRAME_BYTES + MAX_JOINED + len(released) if released else 0
+        per_cycle = plan.uplink_bytes_per_cycle - join
+        smallest = WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * MIN_WINDOW_POINTS
+        if per_cycle < smallest:  # no window fits for now: it stops at the end of what it holds
+            latency_s = math.inf
+            self.stats["splices_to_held_end"] = self.stats.get("splices_to_held_end", 0) + 1
+        else:
+            window = WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * path.window_points
+            latency_s = first_window_latency_s(
+                plan.cycle_s,
+                per_cycle,
+                plan.gcs_slot_s,
+                min(window, per_cycle) + COMMAND_FRAME_BYTES,
+                0.5 * (max(replanned, 1) + 1),
+            )
         ahead = ahead_on_path(path.points, path.current_index, here[:2], latency_s, path.held_end)
         if ahead.ahead_m < SPLICE_MIN_M:
             return here
@@ -392,14 +413,17 @@ class SurveyDesk:
         self.stats["spliced_m"] = round(self.stats["spliced_m"] + ahead.ahead_m, 1)
         return ahead.x_m, ahead.y_m, ahead.heading_rad
 
-    def _link_settled(self, book: SurveyBook, now_s: float) -> bool:
-        """Whether every boat of ``book`` has taken its channel's current link plan (or the
-        survey has waited :data:`LINK_WAIT_MAX_S` for it): until then the uplink carries the
-        plan, not windows."""
+    def _link_settled(self, book: SurveyBook, now_s: float, gone: set[int]) -> bool:
+        """Whether every boat of ``book`` but the ``gone`` has taken its channel's current link
+        plan (or the survey has waited :data:`LINK_WAIT_MAX_S` for it): until then the uplink
+        carries the plan, not windows."""
         sid = book.survey_id
-        for vid in sorted(book.boats - set(self.lost)):
+        channels = getattr(self.core, "channels", None)
+        if not channels:  # no link planned (a core without one): nothing to wait for
+            return True
+        for vid in sorted(book.boats - gone):  # one lost a moment too: it still gets its slot
             v = self.core.vessels.get(vid)
-            ch = None if v is None else self.core.channels.get(v.network)
+            ch = None if v is None else channels.get(v.network)
             plan = None if ch is None else ch.plan
             if (
                 plan is not None
@@ -414,7 +438,7 @@ class SurveyDesk:
         return True
 
     def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float) -> list:
-        boats = {v: p for v in vids if (p := self.start_pose(v, len(vids))) is not None}
+        boats = {v: p for v in vids if (p := self.start_pose(v, now_s, len(vids))) is not None}
         book.update()
         try:
             plan = book.allocate(boats)
@@ -549,7 +573,7 @@ class SurveyDesk:
                 continue
             if (gone or back) and now_s < self._calm_until.get(sid, -math.inf):
                 self.stats["calm_waits"] = self.stats.get("calm_waits", 0) + 1
-            elif (gone or back) and not self._link_settled(book, now_s):
+            elif (gone or back) and not self._link_settled(book, now_s, gone):
                 pass  # the link is being replanned (a lost boat's slot given back): next update
             elif gone or back:
                 self._calm_until[sid] = now_s + wait
@@ -590,7 +614,7 @@ class SurveyDesk:
     ) -> list:
         """Infill for the boats ``vids`` only (the others' routes untouched); boats given nothing
         hold station, once."""
-        boats = {v: p for v in vids if (p := self.start_pose(v, len(vids))) is not None}
+        boats = {v: p for v in vids if (p := self.start_pose(v, now_s, len(vids))) is not None}
         busy = book.boats - set(boats)
         try:
             plan = book.allocate_infill(boats, busy)

@@ -1,9 +1,13 @@
 """``oceano demo --survey`` end to end, as real processes on loopback (issue 18's target).
 
 The GCS (embedded router, state DB), the radio relay at 5 % loss and four SITL boats survey
-the bundled Limfjord area; the last boat's process is stopped once half the area is covered,
-and its lines go to the other three. Sped up 10x on every clock: about 150 s of wall time for
-the 1 450 simulated s the survey takes.
+the west half of the bundled Limfjord area (``--area``); the last boat's process is stopped once
+half the area is covered, and its lines go to the other three. Sped up 10x on every clock: about
+115 s of wall time (the whole area took 108-163 s). On this half a boat replanned when the lines
+moved once sailed its old path to its end and held there 36 m off the new path until its windows
+came; the desk now plans a moving boat's route from where it will be when its first window lands,
+as a splice of the path it holds (:meth:`gcs.survey.desk.SurveyDesk.start_pose`), so the
+cross-track bound below holds across the change of path.
 """
 
 from __future__ import annotations
