@@ -39,24 +39,18 @@ taken from it but for a reason):
   line done, or the holidays below the stated bound, :attr:`SurveyBook.complete`), or nothing a
   boat can reach left to sail; the status says which (``completion``, in words).
 
-**Splices.** A route replanned for a boat under way reaches it only when its first window comes
-up the link; meanwhile the boat sails on along the path it holds. So a moving boat's route is
-planned from where it will be then (:meth:`SurveyDesk.start_pose`): its held path walked ahead
-by the first window's expected latency (:func:`gcs.uplink.first_window_latency_s`: half a cycle
-to the GCS slot, then the slots that the windows (and the ARM and AUTO commands with each) of the
-boats replanned together take, for a boat of mean rank among them), never past the last
-sub-waypoint it holds, on that path's heading there. The slot's bytes are counted less a join
-window that names released slots (it goes every cycle for two minutes after a slot is given
-back); when no window fits what is left, the boat will stop at its held end, and the route
-starts there (``splices_to_held_end``). The core plans a path that begins on the
-held path as a splice (:func:`gcs.core.paths.splice_heading`): the new path continues the old
-one, no transit back to where the boat was when it was planned. Counted: ``splices`` and
-``spliced_m`` (metres walked ahead). A reallocation for a boat lost or back also waits while
-any of the survey's boats has not taken its channel's current link plan (``link_waits``, at
-most :data:`LINK_WAIT_MAX_S`): the slot of a lost boat is given back about when its lines move,
-and until every boat has taken the new plan no window goes to any of them (seen in the survey
-demo for 90-120 simulated s: a boat reached its held end and waited there 36 m off its new path).
-Planned after that, a boat stopped at its held end starts its route where it is.
+**Splices.** A route replanned for a boat under way reaches it only with its first window; the
+boat sails on along the path it holds meanwhile. So it is planned from where the boat will be
+then (:meth:`SurveyDesk.start_pose`): the held path walked ahead by the first window's expected
+latency (:func:`gcs.uplink.first_window_latency_s`: half a cycle, then the slots the windows and
+ARM/AUTO commands of the boats replanned together take, for a boat of mean rank; the slot less
+a join window naming released slots), never past the last sub-waypoint held (where it stops:
+no window fits, ``splices_to_held_end``), on its heading there. The core plans a path that
+begins on the held path as a splice (:func:`gcs.core.paths.splice_heading`): no transit back.
+Counted: ``splices``, ``spliced_m``. A loss/back reallocation also waits while a survey boat has
+not taken its channel's plan or its uplink has no room for a window (``link_waits``, at most
+:data:`LINK_WAIT_MAX_S`): in the survey demo, after the lost boat's slot was given back, no
+window went to any boat for 90-120 simulated s; one stopped 36 m off its new path meanwhile.
 
 The operator's ``{"verb": "survey", "action": "infill", "id": ...}`` gives infill at once to the
 boats named (default: the survey's boats not lost), whatever they sail; ``action: "grid"`` asks
@@ -103,8 +97,11 @@ SPLICE_MIN_M = 1.0
 #: (two COMMAND_LONG frames, B on the air: MAVLink 2 header and checksum, trailing zeros trimmed).
 COMMAND_FRAME_BYTES = 2 * 44
 #: A loss/back reallocation waits at most this long (s) for the survey's boats to take their
-#: channel's current link plan.
-LINK_WAIT_MAX_S = 120.0
+#: channel's current link plan and for their uplink to have room for a window again (a join
+#: window names a released slot for 120 s).
+LINK_WAIT_MAX_S = 150.0
+#: The smallest window the GCS sends (B): its header and MIN_WINDOW_POINTS sub-waypoints.
+SMALLEST_WINDOW_BYTES = WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * MIN_WINDOW_POINTS
 
 
 @dataclass(frozen=True)
@@ -388,13 +385,8 @@ class SurveyDesk:
         plan = None if ch is None else ch.plan
         if plan is None:
             return here
-        # what the GCS slot leaves for windows: less a join window naming released slots (every
-        # cycle while the plan keeps one; 53 B for one slot, of the 79 B a 10x demo's slot holds)
-        released = ch.released_ids(now_s)
-        join = JOIN_FRAME_BYTES + MAX_JOINED + len(released) if released else 0
-        per_cycle = plan.uplink_bytes_per_cycle - join
-        smallest = WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * MIN_WINDOW_POINTS
-        if per_cycle < smallest:  # no window fits for now: it stops at the end of what it holds
+        per_cycle = _window_room(ch, plan, now_s)
+        if per_cycle < SMALLEST_WINDOW_BYTES:  # none fits for now: it stops at its held end
             latency_s = math.inf
             self.stats["splices_to_held_end"] = self.stats.get("splices_to_held_end", 0) + 1
         else:
@@ -425,10 +417,9 @@ class SurveyDesk:
             v = self.core.vessels.get(vid)
             ch = None if v is None else channels.get(v.network)
             plan = None if ch is None else ch.plan
-            if (
-                plan is not None
-                and plan.slot_of(v.sysid) is not None
-                and v.plan_id_acked != plan.plan_id
+            if plan is not None and (
+                (plan.slot_of(v.sysid) is not None and v.plan_id_acked != plan.plan_id)
+                or _window_room(ch, plan, now_s) < SMALLEST_WINDOW_BYTES
             ):
                 since = self._link_wait_from.setdefault(sid, now_s)
                 if now_s - since < LINK_WAIT_MAX_S:
@@ -693,6 +684,16 @@ class SurveyDesk:
                 (b.survey_id, "plan", plan_payload(b)),
                 (b.survey_id, "coverage", coverage_payload(b)),
             ]
+
+
+def _window_room(ch, plan, now_s: float) -> int:
+    """The bytes a cycle's GCS slot leaves for windows (``ch``'s channel, ``plan`` its plan):
+    less a join window that names released slots, which goes every cycle for
+    :data:`gcs.core.channel.RELEASED_LISTED_S` after a slot is given back while the plan keeps a
+    join window (53 B for one slot, of the 79 B a 10x demo's slot holds)."""
+    released = ch.released_ids(now_s)
+    join = JOIN_FRAME_BYTES + MAX_JOINED + len(released) if released else 0
+    return plan.uplink_bytes_per_cycle - join
 
 
 __all__ = ["BACK_AFTER_S", "LINK_WAIT_MAX_S", "POLICIES", "DeskConfig", "SurveyDesk"]
