@@ -130,8 +130,10 @@ def first_window_latency_s(
     something to send, so the window of the last of ``windows_ahead`` paths planned together
     (each ``window_bytes`` with whatever goes before it, e.g. the AUTO command) is sent in the
     ``ceil(windows_ahead * window_bytes / uplink_bytes_per_cycle)``-th slot, and heard by the end
-    of that slot (``gcs_slot_s``). The caller passes the mean rank of a boat among the paths
-    planned together, ``(n + 1) / 2``. Not counted: a lost window costs its timeout
+    of that slot (``gcs_slot_s``). The survey desk passes all ``n`` paths planned together: the
+    last boat's window; a boat that gets its own sooner is short of the point, on the path it
+    holds, which the new one continues (:meth:`gcs.survey.desk.SurveyDesk.start_pose`). Not
+    counted: a lost window costs its timeout
     (:meth:`UplinkTiming.timeout`, about two cycles) once in ``1 / loss`` tries, which leaves
     the boat past the point planned from, on the new path where its first window starts
     (:meth:`PathUplink.start_near`), rather than short of it.

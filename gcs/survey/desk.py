@@ -43,10 +43,11 @@ taken from it but for a reason):
 boat sails on along the path it holds meanwhile. So it is planned from where the boat will be
 then (:meth:`SurveyDesk.start_pose`): the held path walked ahead by the first window's expected
 latency (:func:`gcs.uplink.first_window_latency_s`: half a cycle, then the slots the windows and
-ARM/AUTO commands of the boats replanned together take, for a boat of mean rank; the slot less
-a join window naming released slots), never past the last sub-waypoint held (where it stops:
-no window fits, ``splices_to_held_end``), on its heading there. The core plans a path that
-begins on the held path as a splice (:func:`gcs.core.paths.splice_heading`): no transit back.
+ARM/AUTO commands of the boats replanned together take, for the last of them (one served sooner
+is short of the point, on the path the new one continues; one served later would be past it);
+the slot less a join window naming released slots), never past the last sub-waypoint held
+(where it stops: no window fits, ``splices_to_held_end``), on its heading there. The core plans
+a path that begins on the held path as a splice (:func:`gcs.core.paths.splice_heading`).
 Counted: ``splices``, ``spliced_m``. A loss/back reallocation also waits while a survey boat has
 not taken its channel's plan or its uplink has no room for a window (``link_waits``, at most
 :data:`LINK_WAIT_MAX_S`): in the survey demo, after the lost boat's slot was given back, no
@@ -89,8 +90,6 @@ POLICIES = ("auto", "manual")
 RETRY_S = 30.0
 #: A boat whose lines went to the others is back once heard again this long without a loss (s).
 BACK_AFTER_S = 20.0
-#: A boat slower than this (m/s) is not under way: its route starts where it is, no splice.
-SPLICE_MIN_SPEED_MPS = 0.5
 #: A splice shorter than this (m) is none: the route starts where the boat is.
 SPLICE_MIN_M = 1.0
 #: The ARM and AUTO commands that the core's ``start`` queues with a replanned boat's first window
@@ -369,7 +368,7 @@ class SurveyDesk:
     ) -> tuple[float, float, float] | None:
         """Where to plan boat ``vid``'s new route from (local ENU m, rad): where it will be when
         the first window of it lands, one of ``replanned`` boats planned together (module
-        docstring, *Splices*); a boat not under way on a path it holds: :meth:`position`."""
+        docstring, *Splices*); a boat not sailing (AUTO) a path it holds: :meth:`position`."""
         here = self.position(vid)
         v = self.core.vessels.get(vid)
         path = None if v is None else v.path
@@ -377,8 +376,7 @@ class SurveyDesk:
             here is None
             or not isinstance(path, PathUplink)
             or path.finished
-            or v.mode != MODE_AUTO
-            or math.hypot(v.fused.vx_mps, v.fused.vy_mps) < SPLICE_MIN_SPEED_MPS
+            or v.mode != MODE_AUTO  # (any speed: one stopped for windows sets off when they come)
         ):
             return here
         ch = self.core.channels.get(v.network)
@@ -396,7 +394,7 @@ class SurveyDesk:
                 per_cycle,
                 plan.gcs_slot_s,
                 min(window, per_cycle) + COMMAND_FRAME_BYTES,
-                0.5 * (max(replanned, 1) + 1),
+                max(replanned, 1),
             )
         ahead = ahead_on_path(path.points, path.current_index, here[:2], latency_s, path.held_end)
         if ahead.ahead_m < SPLICE_MIN_M:

@@ -99,10 +99,11 @@ def test_a_boat_replanned_mid_line_starts_its_new_path_ahead_on_its_old_one(tmp_
         plan.uplink_bytes_per_cycle,
         plan.gcs_slot_s,
         window + COMMAND_FRAME_BYTES,
-        2.0,
+        3.0,
     )
-    # 1 s cycle, 0.15 s GCS slot (122 B): half a cycle, then 2 boats' window and commands
-    assert latency_s == pytest.approx(0.5 + 3 * plan.cycle_s + plan.gcs_slot_s), latency_s
+    # 1 s cycle, 0.15 s GCS slot (122 B): half a cycle, then the 3 boats' windows and commands
+    # (3 x 210 B: the 6th slot)
+    assert latency_s == pytest.approx(0.5 + 5 * plan.cycle_s + plan.gcs_slot_s), latency_s
     assert desk.stats["splices"] == 3
     walked = 0.0
     for vid, (pts, cur, held, here) in old.items():
@@ -144,7 +145,6 @@ def test_a_boat_replanned_mid_line_starts_its_new_path_ahead_on_its_old_one(tmp_
             cross_track_error(x, y, new[:, 0], new[:, 1]),
         )
         assert xte.max() < LINE_XTE_MAX_M + SPLICE_TOLERANCE_M, (vid, float(xte.max()))
-        # a boat later than the mean rank's window is past the start: started where it is, by
-        # less than the expected metres again (the last of three waits 2 windows more, ~4 m)
-        skipped_m = core.vessels[vid].path.points_skipped * core.config.spacing_m
-        assert skipped_m <= 2.0 * latency_s * 2.0, (vid, skipped_m, latency_s)
+        # planned for the last window of the three: no boat is past its new path's start when
+        # its first window goes (it would start where the boat is, points skipped)
+        assert core.vessels[vid].path.points_skipped == 0, vid
