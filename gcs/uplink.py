@@ -300,6 +300,13 @@ class PathUplink(MissionBook):
         return len(self.points)
 
     @property
+    def may_hold_end(self) -> int:
+        """One past the last point the vessel may hold: ``held_end``, or the end of the window in
+        flight (sent, not yet acknowledged: the boat may have it and sail on along it)."""
+        w = self._outstanding
+        return max(self.held_end, w.end_index) if w is not None else self.held_end
+
+    @property
     def finished(self) -> bool:
         """The vessel reached the last point."""
         return self.held_end >= self.total and self.current_index >= self.total - 1

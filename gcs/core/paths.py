@@ -210,7 +210,8 @@ def splice_heading(v: Vessel, waypoints: np.ndarray) -> float | None:
     holds, ahead of its progress (within :data:`SPLICE_TOLERANCE_M`), or None: a splice.
 
     Only for an oceano boat sailing its path (not finished); the legs searched run from the one
-    before its reported progress to the last sub-waypoint it holds (it stops there).
+    before its reported progress to the last sub-waypoint it may hold (it stops there; a window
+    in flight counts, :attr:`gcs.uplink.PathUplink.may_hold_end`).
     """
     path = v.path
     if (
@@ -221,7 +222,7 @@ def splice_heading(v: Vessel, waypoints: np.ndarray) -> float | None:
         or len(waypoints) < 2
     ):
         return None
-    last = min(path.held_end, path.total) - 1
+    last = min(path.may_hold_end, path.total) - 1
     lo = max(path.current_index - 1, 0)
     if last - lo < 1:
         return None

@@ -396,7 +396,8 @@ class SurveyDesk:
                 min(window, per_cycle) + COMMAND_FRAME_BYTES,
                 max(replanned, 1),
             )
-        ahead = ahead_on_path(path.points, path.current_index, here[:2], latency_s, path.held_end)
+        end = path.may_hold_end  # a window in flight is sailed on (it came before the new one)
+        ahead = ahead_on_path(path.points, path.current_index, here[:2], latency_s, end)
         if ahead.ahead_m < SPLICE_MIN_M:
             return here
         self.stats["splices"] += 1

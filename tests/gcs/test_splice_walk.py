@@ -69,3 +69,17 @@ def test_a_new_path_that_starts_on_the_held_path_ahead_is_a_splice_and_others_ar
     assert splice_heading(v, np.array([[160.0, 0.0], [200.0, 0.0]])) is None  # past what it holds
     assert splice_heading(v, np.array([[5.0, 0.0], [200.0, 0.0]])) is None  # behind it
     assert splice_heading(_vessel(pts, 99, 100), np.array([[245.0, 9.0], [0.0, 0.0]])) is None
+
+
+def test_a_window_in_flight_counts_as_held_for_the_splice():
+    # the boat may have it (sent, its acknowledgement not in yet) and sail on along it: a route
+    # replanned then is spliced onto it, not onto the end of what was acknowledged
+    pts = _line()
+    v = _vessel(pts, 4, 10)
+    v.path.lookahead_points = 30
+    window, _ = v.path.next_frame(0.0, 1.0, 0.1, max_points=7)
+    assert window is not None and (window.first_index, window.end_index) == (10, 17)
+    assert v.path.may_hold_end == 17 and v.path.held_end == 10
+    assert splice_heading(v, np.array([[75.0, 0.0], [200.0, 0.0]])) == pytest.approx(0.0)
+    a = ahead_on_path(pts, 4, (20.0, 0.0), math.inf, end=v.path.may_hold_end)
+    assert a.bounded and a.x_m == pytest.approx(80.0)
