@@ -308,12 +308,15 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
     units: dict[int, list[tuple[float, str]]] = defaultdict(list)
     bus_at: dict[int, tuple] = {}
 
+    walls: dict[int, list[tuple[float, str]]] = defaultdict(list)
+
     def timed(second: int, name: str, f, *a) -> None:
-        c0 = time.thread_time()
+        c0, w0 = time.thread_time(), time.perf_counter()
         f(*a)
         dt = 1000 * (time.thread_time() - c0)
         cpu[second][name] += dt
         units[second].append((dt, name))
+        walls[second].append((1000 * (time.perf_counter() - w0), name))
 
     async def drive() -> None:
         with FleetBus(BusConfig(fleet="bench", listen=("tcp/127.0.0.1:0",))) as bus:
@@ -342,6 +345,11 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
                 cpu[second][kind] += dt
                 units[second].append((dt, kind))
             bus_at[second + 1] = dataclasses.astuple(bus.stats())
+            desk = service.survey.desk
+            print(
+                f"survey: {service.survey.stats['plans_off_loop']} plans off the loop, "
+                f"{desk.stats.get('stale_plans', 0)} stale, {desk.stats['reallocations']} booked"
+            )
             fields = [f.name for f in dataclasses.fields(bus.stats())]
             service.close()
         totals = {}
@@ -358,6 +366,8 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
             totals[k] = sum(c.values())
             steps_ms = " ".join(f"{n} {c[n]:.0f}" for n in STEP_PHASES if c.get(n, 0) >= 0.5)
             longest = ", ".join(f"{n} {ms:.1f}" for ms, n in sorted(units[k], reverse=True)[:4])
+            wall_ms, wall_name = max(walls[k], default=(0.0, "-"))
+            longest += f"; longest step's wall time {wall_name} {wall_ms:.1f} ms"
             print(
                 f"  {k}: {totals[k]:.0f} ms (telemetry {c['telemetry']:.0f}, depth "
                 f"{c['depth']:.0f}; {steps_ms}); declared {d['publishers']} publishers, "

@@ -241,7 +241,7 @@ class GcsService:
         if self.mesh is not None:
             self.mesh.close()
         self.standard.close()
-        self.persistence.close(self.clock(), before=self.survey.persist)
+        self.persistence.close(self.clock(), before=self.survey.close)  # its plans, its record
         self.radio.close()
         self.mavlink_out.close()
         self.states.close()

@@ -78,7 +78,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Collection, Mapping
-from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
@@ -86,7 +85,7 @@ import shapely.ops
 from shapely.geometry import Polygon
 
 from planner.limits import VehicleLimits
-from planner.survey_alloc import Boat, SurveyPlan, allocate
+from planner.survey_alloc import SurveyPlan
 from planner.survey_area import MIN_LINE_M, Region, SurveyLines, run_out_m
 
 from ..errors import SurveyError
@@ -106,6 +105,7 @@ from .infill import (
     merge_close,
     sailable_spans,
 )
+from .plan_job import Assignment, PlanJob, start_fleet
 from .s44 import s44_order
 from .shoals import ShoalGuard, Shoals
 
@@ -119,16 +119,6 @@ MAX_INFILL_TRIES = 3
 #: One round of infill gives a boat at most this many lines (largest holidays first): the rest
 #: waits for the next round, when the grid has what these lines mapped.
 MAX_INFILL_LINES_PER_BOAT = 4
-
-
-@dataclass(frozen=True)
-class Assignment:
-    """A boat's new route: its waypoints (local ENU, m) and the line ids in the order sailed."""
-
-    vessel: int
-    waypoints_xy_m: np.ndarray
-    line_ids: tuple[str, ...]
-    duration_s: float
 
 
 class SurveyBook:
@@ -196,6 +186,9 @@ class SurveyBook:
         #: (and a margin) are land to every plan (:mod:`gcs.survey.shoals`).
         self.min_depth_m = min_depth_m
         self.guard = ShoalGuard(survey_id)  # what it knows of them, what they cut off
+        #: Counts the changes a plan depends on (lines done, owners booked, boats given): a plan
+        #: asked at one generation is booked only at the same (:mod:`gcs.survey.plan_job`).
+        self.generation = 0
 
     # ------------------------------------------------------------- what was sailed
     # SurveyCoverage keeps it (gcs.survey.coverage); the book reads and feeds it through these.
@@ -243,8 +236,11 @@ class SurveyBook:
 
     def update(self) -> list[str]:
         """The footprint and the lines' states from what is new (:meth:`SurveyCoverage.update`);
-        the ids of the lines that changed."""
-        return self.cover.update()
+        the ids of the lines that changed (a change is a new :attr:`generation`)."""
+        changed = self.cover.update()
+        if changed:
+            self.generation += 1
+        return changed
 
     def coverage(self) -> float:
         """Covered share of the area (0..1): :meth:`SurveyCoverage.coverage`."""
@@ -434,71 +430,69 @@ class SurveyBook:
     ) -> list[Assignment]:
         """Give infill over the holidays nobody holds to the idle ``boats`` (vessel id →
         position, as :meth:`allocate`), by makespan among them only: the ``busy`` boats' routes
-        and the cells they hold are left alone. The boats given nothing are not in the result.
+        and the cells they hold are left alone; the boats given nothing are not in the result
+        (:meth:`infill_job`, run, :meth:`apply_infill`).
 
         Raises
         ------
         SurveyError
             The planner cannot plan the routes (its message).
         """
+        job = self.infill_job(boats, busy)
+        return self.apply_infill(job, job.run())
+
+    def infill_job(self, boats: Mapping[int, tuple[float, ...]], busy: set[int]) -> PlanJob:
+        """The plan :meth:`allocate_infill` asks for (:mod:`gcs.survey.plan_job`); the idle
+        boats' infill lines are behind them from now on."""
         if not boats:
-            return []
+            return self._nothing("infill", boats)
         for ln in self.infill.values():  # what the idle boats sailed is behind them
             if ln.vessel in boats:
                 ln.state = "done"
         left = self.plan_infill(set(busy) - set(boats), cap=MAX_INFILL_LINES_PER_BOAT * len(boats))
         if left is None:
-            return []
-        plan = self._route(left, boats)
+            return self._nothing("infill", boats)
+        return self._route_job(left, boats, "infill", busy)
+
+    def apply_infill(self, job: PlanJob, plan: SurveyPlan | None) -> list[Assignment]:
+        """Book the infill ``plan`` made of ``job`` (None: nothing); its assignments."""
         if plan is None:
             return []
+        self._planned = dict(job.planned)
         out = self._book_plan(plan)
         self.infill_stats["rounds"] += 1
         self.boats |= {a.vessel for a in out}
         return out
 
-    def _route(
-        self, left: SurveyLines, boats: Mapping[int, tuple[float, ...]]
-    ) -> SurveyPlan | None:
-        """``left`` allocated to ``boats`` by the planner, nothing of the book changed (None:
-        nothing of it these boats can reach round the shoals). A boat outside the water the
+    def _route_job(
+        self,
+        left: SurveyLines,
+        boats: Mapping[int, tuple[float, ...]],
+        kind: str = "allocate",
+        busy: Collection[int] = (),
+    ) -> PlanJob:
+        """The job that allocates ``left`` to ``boats``, nothing of the book changed (its lines
+        None: nothing of it these boats can reach round the shoals). A boat outside the water the
         planner transits in (at the end of a line by the shore, in its run-out, by a shoal)
         starts from the nearest point inside it: it goes there first. Transits keep to the
         water less the shoals' land (:meth:`safe_water`)."""
-        from planner.errors import PlannerError
-
         sea = self.safe_water()
         # (as _transit_water: the planner's clearance and 1 m, here from the shoals too)
         start_water = self._transit_water if sea is self.water else sea.buffer(-3.0)
-        fleet = []
-        for v, p in sorted(boats.items()):
-            x, y = float(p[0]), float(p[1])
-            if not shapely.contains_xy(start_water, x, y):
-                _, q = shapely.ops.nearest_points(shapely.Point(x, y), start_water)
-                x, y = float(q.x), float(q.y)
-            fleet.append(Boat(v, (x, y), self.limits, float(p[2]) if len(p) > 2 else None))
+        fleet = start_fleet(boats, start_water, self.limits)
         if sea is not self.water:
-            cut = self._cut(left, [b.xy_m for b in fleet])
-            if cut is None:
-                return None
-            left = cut
-        try:
-            return allocate(left, fleet, sea)
-        except PlannerError as exc:
-            first = exc
-        # a boat's heading can leave no room to turn onto what is near it (a short first leg):
-        # planned from its position alone, the route leaves on the bearing to its first waypoint
-        try:
-            return allocate(left, [replace(b, heading_rad=None) for b in fleet], sea)
-        except PlannerError:
-            raise SurveyError(
-                f"survey {self.survey_id}: cannot plan what is left: {first}"
-            ) from first
+            left = self._cut(left, [b.xy_m for b in fleet])  # None: nothing reachable
+        head = (self.survey_id, kind, self.generation, left, fleet, sea)
+        return PlanJob(*head, dict(boats), frozenset(busy), dict(self._planned))
+
+    def _nothing(self, kind: str, boats: Mapping[int, tuple[float, ...]]) -> PlanJob:  # -> None
+        return PlanJob(self.survey_id, kind, self.generation, None, boats=dict(boats))
 
     def _book_plan(self, plan: SurveyPlan) -> list[Assignment]:
         """The planner's ``plan`` of ``left`` into the book: owners, and infill ids (``h<k>``)
         as infill lines of the book (``i<n>``), each of their cells counted once more tried."""
         left = plan.lines  # what was planned: less what the shoals cut off
+        self.generation += 1
         out = []
         tried: set[tuple[int, int]] = set()  # a cell counts one try a round, however many rows
         for b in plan.boats:
@@ -536,24 +530,42 @@ class SurveyBook:
     def allocate(self, boats: Mapping[int, tuple[float, ...]]) -> list[Assignment]:
         """Give what is left to ``boats`` (vessel id → ``(x_m, y_m)`` or
         ``(x_m, y_m, heading_rad)``, local ENU), balancing makespan; a boat already on a line, its
-        way, carries on along it.
+        way, carries on along it. :meth:`allocate_job`, run, then :meth:`apply_allocate`.
 
         Raises
         ------
         SurveyError
             No boat, or the planner cannot plan the routes (its message).
         """
+        job = self.allocate_job(boats)
+        return self.apply_allocate(job, job.run())  # raises before any change
+
+    def allocate_job(self, boats: Mapping[int, tuple[float, ...]]) -> PlanJob:
+        """The plan :meth:`allocate` asks for (:mod:`gcs.survey.plan_job`); nothing changed.
+
+        Raises
+        ------
+        SurveyError
+            No boat.
+        """
         if not boats:
             raise SurveyError(f"survey {self.survey_id}: no boat to sail what is left")
         left = self.remaining()
-        plan = None if left is None else self._route(left, boats)  # raises before any change
+        if left is None:
+            return self._nothing("allocate", boats)
+        return self._route_job(left, boats)
+
+    def apply_allocate(self, job: PlanJob, plan: SurveyPlan | None) -> list[Assignment]:
+        """Book the ``plan`` made of ``job`` (None: nothing left to sail); its assignments."""
+        boats = job.boats
         for ln in self.book.values():
             if ln.state != "done":
                 ln.vessel, ln.order = None, -1
         for ln in self.infill.values():  # replanned: what was given is behind, or in `left`
             ln.state = "done"
         self.boats = set(boats)
-        if left is None or plan is None:
+        self.generation += 1
+        if plan is None:
             return []
         out = self._book_plan(plan)
         # with the grid deciding, a boat given nothing now stays: it is asked for infill when
@@ -582,7 +594,7 @@ class SurveyBook:
         xy, rows = np.concatenate([own.xy_m, a]), np.concatenate([own.row, across])
         both = SurveyLines(ids, xy, rows, self.lines.swath_m, sp, h) if ids else None
         left = self._cut(both, [tuple(position[:2])])
-        plan = None if left is None else self._route(left, {vid: position})
+        plan = None if left is None else self._route_job(left, {vid: position}).run()
         if plan is None:
             return []
         for ln in fill:  # given again below as what is left of them

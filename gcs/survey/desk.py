@@ -43,6 +43,16 @@ taken from it but for a reason):
 where the boat will be when its first window lands (:meth:`SurveyDesk.start_pose`), and a
 loss/back reallocation waits while the survey's link is being replanned (``link_waits``).
 
+**Planning off the loop** (:mod:`gcs.survey.plan_job`). Every allocation (a start, a
+reallocation, a round of infill) is asked as a pure job; with a :attr:`SurveyDesk.runner` (the
+service's worker, :mod:`gcs.survey.shell`) it is handed over and the desk returns at once, the
+survey's status saying ``planning``; meanwhile nothing that would conflict runs for that survey
+(no second plan: its ``auto`` policy and keel replans wait, a start, reallocate or infill is
+refused with a CommandError). Back on the loop (:meth:`SurveyDesk.plan_done`) the plan is booked
+if the book's generation is the job's; else (lines done, owners booked meanwhile) it is asked
+again (``stale_plans``), at most :data:`STALE_TRIES` times, then made inline. A stop drops it.
+Without a runner each plan is made inline, as the sans-IO tests run it.
+
 The operator's ``{"verb": "survey", "action": "infill", "id": ...}`` gives infill at once to the
 boats named (default: the survey's boats not lost), whatever they sail; ``action: "grid"`` asks
 for full tiles at the next put.
@@ -51,83 +61,48 @@ for full tiles at the next put.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from dialect.units import enu_from_compass_deg
+from planner.survey_alloc import SurveyPlan
 
 from ..core import Alive, CommandError, Notice, Publish, Soundings
 from ..errors import OperatorFileError, SurveyError
 from .book import SurveyBook
+from .desk_config import POLICIES, DeskConfig
 from .keel import KeelAlert, KeelWatch
+from .plan_job import PlanJob
 from .record import coverage_payload, lines_payload, plan_payload
-from .s44 import ORDERS
 from .splice import COMMAND_FRAME_BYTES, LINK_WAIT_MAX_S, Splicer
 from .tiles import TileFeed, bathymetry_payload
 
-POLICIES = ("auto", "manual")
+#: A plan that came back stale is asked again this many times, then made on the loop.
+STALE_TRIES = 2
 #: After a reallocation that could not be planned, the next try waits this long (s).
 RETRY_S = 30.0
 #: A boat whose lines went to the others is back once heard again this long without a loss (s).
 BACK_AFTER_S = 20.0
 
 
-@dataclass(frozen=True)
-class DeskConfig:
-    """How the desk reacts: ``policy`` ``auto`` reallocates on a boat lost or back, ``manual``
-    waits for the operator's ``survey action=reallocate``; coverage is updated every
-    ``update_period_s`` (s)."""
+@dataclass
+class _Pending:
+    """A plan handed to the runner: the job, its book, the boats asked, stale answers so far."""
 
-    policy: str = "auto"
-    update_period_s: float = 2.0
-    #: A boat's lines go to the others once it has been lost this long (s): a boat behind a lossy
-    #: link is lost and found again within seconds, and reallocating each time churns every route.
-    reallocate_after_s: float = 10.0
-    #: The S-44 order a survey's grid is judged against (a start's ``order`` overrides it).
-    order: str = "1a"
-    #: Compliant share of the area's cells at which a survey with data is complete (0..1].
-    target_coverage: float = 0.99
-    #: A boat at the end of its route gets infill once it has been there this long (s).
-    infill_settle_s: float = 10.0
-    #: Under-keel safety (:mod:`gcs.survey.keel`): a survey boat whose nadir depth, or the grid on
-    #: its path ahead, is shallower than this is held and an alert raised (m; None: no check).
-    min_depth_m: float | None = None
-    #: A boat the keel watch holds for shoal water on its path ahead gets its own work replanned
-    #: round the shoals the grid knows (:meth:`SurveyBook.replan`) instead of staying held.
-    keel_replan: bool = True
-
-    def __post_init__(self) -> None:
-        if self.min_depth_m is not None and not (
-            math.isfinite(self.min_depth_m) and 0 < self.min_depth_m <= 100
-        ):
-            raise SurveyError(f"survey min_depth_m = {self.min_depth_m!r}: expected (0, 100] m")
-        if self.order not in ORDERS:
-            raise SurveyError(f"survey order {self.order!r}: expected one of {tuple(ORDERS)}")
-        if not (math.isfinite(self.target_coverage) and 0 < self.target_coverage <= 1):
-            raise SurveyError(f"survey target_coverage = {self.target_coverage!r}: expected (0, 1]")
-        if not (math.isfinite(self.infill_settle_s) and 0 <= self.infill_settle_s <= 3600):
-            raise SurveyError(
-                f"survey infill_settle_s = {self.infill_settle_s!r}: expected 0..3600 s"
-            )
-        if self.policy not in POLICIES:
-            raise SurveyError(f"survey policy {self.policy!r}: expected one of {POLICIES}")
-        if not (math.isfinite(self.update_period_s) and 0.1 <= self.update_period_s <= 600):
-            raise SurveyError(
-                f"survey update_period_s = {self.update_period_s!r}: expected 0.1..600 s"
-            )
-        if not (math.isfinite(self.reallocate_after_s) and 0 <= self.reallocate_after_s <= 3600):
-            raise SurveyError(
-                f"survey reallocate_after_s = {self.reallocate_after_s!r}: expected 0..3600 s"
-            )
+    job: PlanJob
+    book: SurveyBook
+    vids: list[int]
+    tries: int
 
 
 class SurveyDesk:
     """The GCS's surveys (see the module docstring)."""
 
-    def __init__(self, core, config: DeskConfig = DeskConfig()) -> None:
+    def __init__(self, core, config: DeskConfig | None = None) -> None:
         self.core = core
-        self.config = config
+        self.config = DeskConfig() if config is None else config
         self.surveys: dict[str, SurveyBook] = {}
         self.lost: dict[int, float] = {}  # vessel -> when it was lost (s)
         self.dirty: set[str] = set()
@@ -154,6 +129,10 @@ class SurveyDesk:
         self._cells_at: dict[int, float] = {}  # vessel -> when its last cells came in (s)
         self._calm_until: dict[str, float] = {}  # survey -> no loss/back reallocation before (s)
         self.splice = Splicer(core, self.stats)  # start poses and link waits
+        #: Runs a :class:`PlanJob` elsewhere and hands it back through :meth:`plan_done` (the
+        #: service's worker, :mod:`gcs.survey.shell`); None: every plan is made here, inline.
+        self.runner: Callable[[PlanJob], None] | None = None
+        self._pending: dict[str, _Pending] = {}  # survey -> the plan it waits for
         self.keel = KeelWatch()  # under-keel safety of the surveys' boats (config.min_depth_m)
         self._keel_actions: list = []
 
@@ -174,6 +153,10 @@ class SurveyDesk:
             )
         if action == "status":
             return self.status(book), []
+        if sid in self._pending and action in ("reallocate", "infill", "start"):
+            raise CommandError(
+                f"survey: {sid!r} is planning (ask again in a moment)", "survey", "id"
+            )
         if action == "reallocate":
             vids = args.get("vessels")
             boats = sorted(vids) if vids else sorted(book.boats - set(self.lost))
@@ -185,6 +168,7 @@ class SurveyDesk:
             self._feeds.setdefault(sid, TileFeed()).full_due = True
             return self.status(book), []
         # stop: every boat of the survey holds station; the record stays (start again to resume)
+        self._pending.pop(sid, None)  # a plan on its way is not booked
         actions = []
         for vid in sorted(book.boats):
             if vid in self.core.vessels:
@@ -198,6 +182,10 @@ class SurveyDesk:
         from planner.survey_area import plan_lines, swath_from_depth_m
         from planner.survey_io import import_run_lines, load_area
 
+        if sid in self._pending:
+            raise CommandError(
+                f"survey: {sid!r} is planning (ask again in a moment)", "survey", "id"
+            )
         if sid in self.surveys and self.surveys[sid].boats:
             raise CommandError(
                 f"survey: {sid!r} is under way (stop it first, or reallocate)", "survey", "id"
@@ -251,6 +239,7 @@ class SurveyDesk:
                 self.core.config.limits,
                 order=args.get("order", self.config.order),
                 target_coverage=self.config.target_coverage,
+                min_depth_m=self.config.min_depth_m,  # the first plan keeps clear of shoals too
             )
         except FileRefusedError as exc:
             raise OperatorFileError(
@@ -259,7 +248,7 @@ class SurveyDesk:
         except (PlannerError, SurveyError, OSError) as exc:
             raise CommandError(f"survey: {exc}", "survey", "area") from exc
         actions = self._reallocate(book, vids, now_s)
-        self.surveys[sid] = book
+        self.surveys[sid] = book  # planning off the loop: the survey is, and its plan comes
         self._out.append((sid, "plan", plan_payload(book)))
         return self.status(book), actions
 
@@ -316,7 +305,7 @@ class SurveyDesk:
             )
             if alert is not None:
                 out += self._keel_hold(alert, now_s)
-                if self.config.keel_replan:
+                if self.config.keel_replan and book.survey_id not in self._pending:
                     out += self._keel_replan(book, vid)
         return out
 
@@ -364,13 +353,20 @@ class SurveyDesk:
         """Where to plan boat ``vid``'s new route from (:meth:`Splicer.start_pose`)."""
         return self.splice.start_pose(vid, now_s, replanned)
 
-    def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float) -> list:
+    def _reallocate(self, book: SurveyBook, vids: list[int], now_s: float, tries: int = 0) -> list:
         boats = {v: p for v in vids if (p := self.start_pose(v, now_s, len(vids))) is not None}
         book.update()
         try:
-            plan = book.allocate(boats)
+            job = book.allocate_job(boats)
+            if self._offload(book, job, vids, tries):
+                return []
+            plan = book.apply_allocate(job, job.run())
         except SurveyError as exc:
             raise CommandError(str(exc), "survey", "vessels") from exc
+        return self._booked(book, plan, vids)
+
+    def _booked(self, book: SurveyBook, plan: list, vids: list[int]) -> list:
+        """The routes of a reallocation's ``plan`` to the core (raises CommandError)."""
         actions = []
         for a in plan:
             try:
@@ -427,6 +423,7 @@ class SurveyDesk:
             "last_error": self.last_error,
             "lines": {v: book.lines_of(v) for v in sorted(book.boats)},
             "bathymetry": bathymetry,
+            "planning": book.survey_id in self._pending,
         }
 
     # ------------------------------------------------------------ the core's actions
@@ -479,6 +476,8 @@ class SurveyDesk:
                     (sid, "coverage", coverage_payload(book)),
                 ]
             if self.config.policy != "auto" or book.settled or not book.boats:
+                continue
+            if sid in self._pending:  # its plan is on its way: nothing that would conflict
                 continue
             wait = self.config.reallocate_after_s
             gone = {v for v in book.boats if v in self.lost and now_s - self.lost[v] >= wait}
@@ -537,14 +536,21 @@ class SurveyDesk:
         return bool(owners & (idle | {None}))
 
     def _give_infill(
-        self, book: SurveyBook, vids: list[int], now_s: float, raise_errors: bool = False
+        self,
+        book: SurveyBook,
+        vids: list[int],
+        now_s: float,
+        raise_errors: bool = False,
+        tries: int = 0,
     ) -> list:
         """Infill for the boats ``vids`` only (the others' routes untouched); boats given nothing
         hold station, once."""
         boats = {v: p for v in vids if (p := self.start_pose(v, now_s, len(vids))) is not None}
-        busy = book.boats - set(boats)
         try:
-            plan = book.allocate_infill(boats, busy)
+            job = book.infill_job(boats, book.boats - set(boats))
+            if self._offload(book, job, vids, tries):
+                return []
+            plan = book.apply_infill(job, job.run())
         except SurveyError as exc:
             if raise_errors:
                 raise CommandError(str(exc), "survey", "vessels") from exc
@@ -552,6 +558,10 @@ class SurveyDesk:
             self.last_error = str(exc)
             self._retry_at[book.survey_id] = now_s + RETRY_S
             return []
+        return self._infill_booked(book, plan, set(boats), raise_errors)
+
+    def _infill_booked(self, book: SurveyBook, plan: list, boats: set, raise_errors: bool) -> list:
+        """The routes of an infill ``plan`` to the core; the ``boats`` given nothing hold."""
         actions: list = []
         for a in plan:
             try:
@@ -577,6 +587,45 @@ class SurveyDesk:
                 (book.survey_id, "lines", lines_payload(book)),
             ]
         return actions
+
+    # ------------------------------------------------------------ planning off the loop
+    def _offload(self, book: SurveyBook, job: PlanJob, vids: list[int], tries: int) -> bool:
+        """Hand ``job`` to :attr:`runner` (True), or not: no runner, nothing to plan, or asked
+        :data:`STALE_TRIES` times already (then it is planned here, on the loop)."""
+        if self.runner is None or job.lines is None or tries >= STALE_TRIES:
+            return False
+        self._pending[job.survey_id] = _Pending(job, book, list(vids), tries)
+        self.runner(job)
+        return True
+
+    def plan_done(
+        self, job: PlanJob, plan: SurveyPlan | None, error: SurveyError | None, now_s: float
+    ) -> list:
+        """A job handed to :attr:`runner` came back (on the loop): booked if its survey's book
+        is still at the job's generation, else asked again; core actions."""
+        p = self._pending.get(job.survey_id)
+        if p is None or p.job is not job:
+            return []  # the survey was stopped meanwhile: nothing of it is booked
+        del self._pending[job.survey_id]
+        book, sid = p.book, job.survey_id
+        try:
+            if book.generation != job.generation:
+                self.stats["stale_plans"] = self.stats.get("stale_plans", 0) + 1
+                if job.kind == "infill":
+                    return self._give_infill(book, p.vids, now_s, tries=p.tries + 1)
+                return self._reallocate(book, p.vids, now_s, p.tries + 1)
+            if error is not None:
+                raise error
+            if job.kind == "infill":
+                return self._infill_booked(
+                    book, book.apply_infill(job, plan), set(job.boats), False
+                )
+            return self._booked(book, book.apply_allocate(job, plan), p.vids)
+        except (SurveyError, CommandError) as exc:  # (a start's: the survey stays, without boats)
+            self.stats["reallocation_errors"] += 1
+            self.last_error = str(exc)
+            self._retry_at[sid] = now_s + RETRY_S
+            return [Notice("warning", f"survey {sid}: not planned: {exc}")]
 
     def _finished(self, vid: int, now_s: float = math.inf, settle: bool = False) -> bool:
         """Whether boat ``vid`` is at the end of its route (with ``settle``: for
@@ -613,6 +662,7 @@ class SurveyDesk:
 
     def restore(self, books: list[SurveyBook]) -> None:
         for b in books:
+            b.min_depth_m = self.config.min_depth_m  # a reallocation at once keeps clear of shoals
             self.surveys[b.survey_id] = b
             if b.grid is not None:  # a console gets every tile again, full
                 self._feeds.setdefault(b.survey_id, TileFeed()).full_due = True

@@ -7,18 +7,33 @@ on ``oceano/<fleet>/survey/<id>/...``, and writes the survey records to the stat
 :data:`PERSIST_PERIOD_S` (and at close), so a GCS killed with ``kill -9`` resumes the survey
 from its last record: the tracks up to then count as covered, nothing done is sailed again.
 A record that cannot be restored is logged and counted, never a reason to stop the GCS.
+
+**Plans on a worker** (``offload``, the default, as in :class:`gcs.service.GcsService`): the plans
+of the desk (:class:`~gcs.survey.plan_job.PlanJob`, 0.35-0.41 s of CPU for a 64-boat survey)
+run on one ``concurrent.futures`` thread, and each comes back to the desk on the loop at the next
+:meth:`SurveyShell.tick` (:meth:`SurveyDesk.plan_done`). The planner is Python and numpy/shapely
+and holds the GIL for most of it, so the worker does not add a core: it gives the loop the GIL
+back at every switch interval (``sys.getswitchinterval()``, 5 ms) and whenever a GEOS or numpy
+call releases it, so no loop step waits for a whole plan — a 415 ms step becomes steps of a few
+ms each, slowed by the share of the core the worker takes while it runs (benchmarks/gcs.py
+``--in-process`` prints the longest steps). Without ``offload`` (the sans-IO tests' harnesses) the
+desk plans inline, as before. A planner error other than SurveyError is a fault (counted, and
+the plan counts as failed).
 """
 
 from __future__ import annotations
 
 import logging
+import queue
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 from planner.files import TRUSTED
 
 from ..errors import CommandError, StoreError, SurveyError
 from .desk import DeskConfig, SurveyDesk
+from .plan_job import PlanJob
 from .record import from_record, to_record
 
 log = logging.getLogger("oceano.gcs.survey")
@@ -36,6 +51,7 @@ class SurveyShell:
         bus=None,
         execute: Callable[[list], None] = lambda actions: None,
         fault: Callable[[str, BaseException], None] = lambda where, exc: None,
+        offload: bool = True,
     ) -> None:
         self.config = config
         self.desk = SurveyDesk(
@@ -60,7 +76,43 @@ class SurveyShell:
         self._next_persist_s = 0.0
         self.started = not config.area  # nothing configured: nothing to start
         self._resume: set[str] = set()
-        self.stats = {"restored": 0, "restore_errors": 0, "published": 0}
+        self.stats = {"restored": 0, "restore_errors": 0, "published": 0, "plans_off_loop": 0}
+        self._pool: ThreadPoolExecutor | None = None
+        self._done: queue.SimpleQueue[tuple[PlanJob, Future]] = queue.SimpleQueue()
+        if offload:
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="oceano-survey-plan")
+            self.desk.runner = self._submit
+
+    def _submit(self, job: PlanJob) -> None:
+        """Run ``job`` on the worker; its future comes back through the queue (any thread)."""
+        assert self._pool is not None
+        self.stats["plans_off_loop"] += 1
+        fut = self._pool.submit(job.run)
+        fut.add_done_callback(lambda f: self._done.put((job, f)))
+
+    def _take_plans(self, now_s: float) -> None:
+        """The plans the worker finished, to the desk (on the loop)."""
+        while True:
+            try:
+                job, fut = self._done.get_nowait()
+            except queue.Empty:
+                return
+            plan, error = None, None
+            try:
+                plan = fut.result()
+            except SurveyError as exc:
+                error = exc
+            except Exception as exc:  # a planner bug: counted, the plan failed
+                self._fault("survey.plan", exc)
+                error = SurveyError(f"survey {job.survey_id}: planning failed: {exc!r}")
+            self._execute(self.desk.plan_done(job, plan, error, now_s))
+
+    def close(self) -> None:
+        """Stop the worker (a plan under way is finished and dropped; none queued is run), then
+        write the last record (:meth:`persist`)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        self.persist()
 
     def restore(self) -> None:
         """Take back the surveys of the state DB (a configured one that is there is not
@@ -91,7 +143,9 @@ class SurveyShell:
             self.desk.on_action(a, now_s)
 
     def tick(self, now_s: float) -> None:
-        """Start the configured survey when it can, update, publish, persist."""
+        """Start the configured survey when it can, take finished plans, update, publish,
+        persist."""
+        self._take_plans(now_s)
         if not self.started and all(self.desk.position(v) is not None for v in self.config.vessels):
             self.started = True
             request = {
