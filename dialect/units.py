@@ -40,6 +40,10 @@ G_MPS2: float = float(_STANDARD_GRAVITY)
 
 #: The fleet radio's rate (bits/s on the air).
 BAUD = 9600
+#: Under a link plan a boat beats (a HEARTBEAT in its own slot) this often for its radio's
+#: RADIO_STATUS (s): the boat sends it (simulator.vehicle.radioflow), the GCS budgets it on a SiK
+#: radio (gcs.core.radioplan).
+RADIO_HEARTBEAT_S = 5.0
 #: Bits on the air per byte with 8N1 framing: start bit, 8 data bits, stop bit.
 BITS_PER_BYTE_8N1 = 10
 #: The channel's capacity (bytes/s) at :data:`BAUD` with 8N1 framing: 960.
@@ -98,6 +102,7 @@ __all__ = [
     "DEG_PER_E7",
     "E7_PER_DEG",
     "G_MPS2",
+    "RADIO_HEARTBEAT_S",
     "TAU",
     "bytes_per_s",
     "compass_cdeg",

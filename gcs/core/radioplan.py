@@ -14,7 +14,7 @@
   a **slot spanning the whole cycle** (start 0, length one cycle: the boat's transmitter then
   sends each frame as soon as it is built, :class:`simulator.vehicle.transmitter.LinkSchedule`),
   and the plan only budgets **the rate**: a boat's cycle of telemetry (its frames at the plan's
-  steps, the HEARTBEAT every :data:`simulator.vehicle.radioflow.RADIO_HEARTBEAT_S` that makes its
+  steps, the HEARTBEAT every :data:`dialect.units.RADIO_HEARTBEAT_S` that makes its
   radio report, its depth summaries) must fit what its radio's windows carry
   (:func:`sik_budget`); when it does not, the cycle is lengthened, then the rate halved, as
   :func:`~gcs.core.linkplan.plan_channel` does. No depth slot: the depth frames go in the boat's
@@ -55,7 +55,7 @@ from typing import Literal
 
 from dialect import telemetry_codec as tc
 from dialect.soundings import DEFAULT_CELL_M
-from dialect.units import BAUD
+from dialect.units import BAUD, RADIO_HEARTBEAT_S
 from simulator.radio.profiles import PROFILES
 from simulator.radio.profiles import max_frame_bytes as radio_packet_bytes
 from simulator.radio.sik_air import (
@@ -65,13 +65,13 @@ from simulator.radio.sik_air import (
     SikParams,
     SikTiming,
 )
-from simulator.vehicle.radioflow import HEARTBEAT_FRAME_BYTES, RADIO_HEARTBEAT_S
 
 from ..errors import LinkPlanError
 from .linkplan import (
     DEFAULT_GUARD_S,
     DEFAULT_JOIN_MINISLOT_S,
     DEFAULT_STEPS,
+    HEARTBEAT_BYTES,
     MAX_JOIN_MINISLOTS,
     SIGNATURE_BYTES,
     ChannelPlan,
@@ -310,7 +310,7 @@ def boat_bytes_per_s(
     sig = SIGNATURE_BYTES if signed else 0
     per_s = (
         frame * (1.0 + margin) / cycle_s
-        + (HEARTBEAT_FRAME_BYTES + sig) / RADIO_HEARTBEAT_S
+        + (HEARTBEAT_BYTES + sig) / RADIO_HEARTBEAT_S
         + depth_bytes_per_s
     )
     return per_s, frame

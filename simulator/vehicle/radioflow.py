@@ -40,13 +40,15 @@ import math
 from collections.abc import Sequence
 from typing import TypeVar
 
+from dialect.units import RADIO_HEARTBEAT_S
+
 #: ArduPilot's flow control: below these ``txbuf`` (% free) the streams slow, above them they speed
 #: up again, by these steps (ms), and the slowdown grows only while under its bound (ms).
 SLOW_A_LOT_PCT, SLOW_PCT, FAST_PCT, FAST_A_LOT_PCT = 20, 50, 90, 95
 SLOW_A_LOT_MS, SLOW_MS, FAST_MS, FAST_A_LOT_MS = 60, 20, 20, 40
 MAX_SLOWDOWN_MS, FAST_A_LOT_ABOVE_MS = 2000, 200
-#: The radio HEARTBEAT's period under a plan once the radio has reported (s), and its bytes.
-RADIO_HEARTBEAT_S = 5.0
+#: The radio HEARTBEAT's bytes; its period under a plan once the radio has reported is
+#: :data:`dialect.units.RADIO_HEARTBEAT_S` (the GCS budgets it too).
 HEARTBEAT_FRAME_BYTES = 21
 #: ArduPilot's reports come once a second (its 1 Hz HEARTBEAT): a report this long after the last
 #: moves the slowdown by one step, a later one by as many steps as seconds passed (at most this).
