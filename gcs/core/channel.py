@@ -40,11 +40,22 @@ from .registry import LinkPresence
 #: A network is replanned at most this often: a plan goes out in the network's next cycle, so
 #: planning more often than a few times a cycle changes nothing on the air.
 REPLAN_MIN_INTERVAL_S = 0.25
-#: A released slot's vessel is named in the join windows this long (s): a window costs 31 B
-#: more while any is; a boat that hears no beacon for as long as the release takes drops its
-#: slot by itself (:attr:`simulator.vehicle.config.VehicleConfig.plan_timeout_s`).
+#: A released slot's vessel is named in the join windows this long (s). The listing is for a boat
+#: that still hears the GCS but is not heard (out of the GCS's range, or sending into another
+#: slot): hearing its id it drops the slot, which the new plan may have given to another boat. A
+#: boat that hears no beacon for 30 s drops its slot by itself
+#: (:attr:`simulator.vehicle.config.VehicleConfig.plan_timeout_s`), as long as the release took.
 RELEASED_LISTED_S = 120.0
 MAX_RELEASED_LISTED = 16
+#: A window that names released slots is 33 B longer (its 32 B ``joined`` list goes untrimmed,
+#: then one a slot): 53 B for one slot, of the 84 B uplink a 4-boat plan with the 10x demo's guard
+#: (0.04 s) keeps, which left no room for a 48 B path window: no path window went to any boat for
+#: the 120 s of the listing. So a cycle names them only when the uplink keeps room for the
+#: smallest path window after them, else only every this many cycles (:mod:`gcs.core.transmit`):
+#: the path windows go in the others. At a 1 s cycle that still names a released slot
+#: 24 times in its 120 s: a boat that hears the GCS at 50 % loss misses all of them with
+#: probability 0.5^24 = 6e-8 (at 5 % loss, 6e-32).
+RELEASED_EVERY_CYCLES = 5
 #: A restored channel listens this many of its cycles at most for the phase its boats keep, then
 #: starts on its own (the boats may have dropped their slots, or be out of range).
 PHASE_LISTEN_CYCLES = 2.0
@@ -260,6 +271,7 @@ __all__ = [
     "MAX_RELEASED_LISTED",
     "PHASE_LISTEN_CYCLES",
     "PHASE_SPREAD",
+    "RELEASED_EVERY_CYCLES",
     "RELEASED_LISTED_S",
     "REPLAN_MIN_INTERVAL_S",
     "Channel",

@@ -33,8 +33,8 @@ from dialect import messages as dm
 from planner import GeoOrigin
 
 from ..uplink import PathUplink, UplinkFailed, UplinkTiming
-from .channel import Channel
-from .join import MAX_JOINED, join_window
+from .channel import RELEASED_EVERY_CYCLES, Channel
+from .join import MAX_JOINED, JoinOffer, join_window
 from .keys import FleetKeys
 from .linkplan import HEARTBEAT_BYTES, SIGNATURE_BYTES, ChannelPlan
 from .model import Acked, Action, Notice, Send, Vessel
@@ -43,6 +43,8 @@ from .registry import Registry
 MIN_FRAME_BYTES = 12  # a MAVLink 2 frame with a one-byte payload: below this the GCS slot is full
 #: An OCEANO_PATH_WINDOW's bytes on the air: 12 of MAVLink 2, 16 of header, 5 a point.
 WINDOW_OVERHEAD_BYTES, WINDOW_POINT_BYTES, MIN_WINDOW_POINTS = 28, 5, 4
+#: The smallest path window the GCS sends (B, unsigned): its header and MIN_WINDOW_POINTS points.
+SMALLEST_WINDOW_BYTES = WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * MIN_WINDOW_POINTS
 #: An OCEANO_JOIN_WINDOW's bytes on the air besides one per system id listed (at most).
 JOIN_FRAME_BYTES = 20
 #: Airtime (s) of a command or setup frame, for its acknowledgement timeout.
@@ -195,16 +197,28 @@ class GcsTransmitter:
                 if plan.slot_of(v.sysid) is not None and v.plan_id_acked != plan.plan_id
             ]
             unplanned = any(plan.slot_of(v.sysid) is None for v in vessels)
-            offer = join_window(
-                plan,
-                ch.cycles,
-                joining,
-                unplanned,
-                join.minislot_s,
-                join.every_cycles,
-                ch.released_ids(now_s),
-            )
-            taken = int(offer.uplink_taken_s * plan.bytes_per_s) if offer is not None else 0
+
+            def offered(released: tuple[int, ...]) -> tuple[JoinOffer | None, int]:
+                o = join_window(
+                    plan,
+                    ch.cycles,
+                    joining,
+                    unplanned,
+                    join.minislot_s,
+                    join.every_cycles,
+                    released,
+                )
+                return o, (int(o.uplink_taken_s * plan.bytes_per_s) if o is not None else 0)
+
+            offer, taken = offered(ch.released_ids(now_s))
+            if offer is not None and offer.window.released and ch.cycles % RELEASED_EVERY_CYCLES:
+                # Released slots are named only where the smallest path window still fits after
+                # them, or every RELEASED_EVERY_CYCLES cycles (gcs.core.channel): a release must
+                # not take the uplink from the path windows (53 B of an 84 B slot, for 120 s).
+                left = budget - self._window_bytes(offer.window) - sig - taken
+                if left < SMALLEST_WINDOW_BYTES + sig:
+                    offer, taken = offered(())
+                    self.stats["released_deferred"] = self.stats.get("released_deferred", 0) + 1
             if offer is not None and self._window_bytes(offer.window) + sig + taken <= budget:
                 frame = ch.encoder.encode(offer.window)
                 budget -= len(frame) + taken
@@ -380,4 +394,4 @@ class GcsTransmitter:
         return None, []
 
 
-__all__ = ["MIN_FRAME_BYTES", "GcsTransmitter", "UplinkGate"]
+__all__ = ["MIN_FRAME_BYTES", "SMALLEST_WINDOW_BYTES", "GcsTransmitter", "UplinkGate"]
