@@ -11,7 +11,9 @@ the cycle), else two minislots taken from the end of the GCS's uplink slot every
 heard and given a slot whose OCEANO_LINK_PLAN is still on its way: they stop asking, and those
 whose slot was released (not heard for long), which drop it. It goes every cycle while the plan
 keeps a window or anyone joins, else every ``every_cycles`` cycles, so that a boat switched on
-later still finds one.
+later still finds one. The released slots are named only in the cycles the transmitter picks
+(:data:`gcs.core.channel.RELEASED_EVERY_CYCLES`): the list makes the frame 33 B longer, which a
+full channel's uplink cannot give every cycle without starving the path windows.
 """
 
 from __future__ import annotations
