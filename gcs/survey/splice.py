@@ -6,13 +6,16 @@ then (:meth:`Splicer.start_pose`): the held path walked ahead by the first windo
 latency (:func:`gcs.uplink.first_window_latency_s`: half a cycle, then the slots the windows and
 ARM/AUTO commands of the boats replanned together take, for the last of them (one served sooner
 is short of the point, on the path the new one continues; one served later would be past it);
-the slot less a join window naming released slots), never past the last sub-waypoint held
-(where it stops: no window fits, ``splices_to_held_end``), on its heading there. The core plans
-a path that begins on the held path as a splice (:func:`gcs.core.paths.splice_heading`).
+the slot less its share of a join window naming released slots), never past the last
+sub-waypoint held (where it stops: no window fits, ``splices_to_held_end``), on its heading there.
+The core plans a path that begins on the held path as a splice
+(:func:`gcs.core.paths.splice_heading`).
 Counted: ``splices``, ``spliced_m``. A loss/back reallocation also waits while a survey boat has
 not taken its channel's plan or its uplink has no room for a window (``link_waits``, at most
 :data:`LINK_WAIT_MAX_S`): in the survey demo, after the lost boat's slot was given back, no
-window went to any boat for 90-120 simulated s; one stopped 36 m off its new path meanwhile.
+window went to any boat for 90-120 simulated s (the join window named the released slot every
+cycle: the core now names it only where a window still fits, or every
+:data:`gcs.core.channel.RELEASED_EVERY_CYCLES` cycles); one stopped 36 m off its new path.
 
 :class:`Splicer` is the survey desk's (:mod:`gcs.survey.desk`) part that reads the core's links
 and paths for these two questions; it counts into the desk's ``stats`` (sans-IO, no clock of its
@@ -23,12 +26,13 @@ from __future__ import annotations
 
 import math
 
+from ..core.channel import RELEASED_EVERY_CYCLES
 from ..core.core import MODE_AUTO
 from ..core.join import MAX_JOINED
 from ..core.paths import ahead_on_path
 from ..core.transmit import (
     JOIN_FRAME_BYTES,
-    MIN_WINDOW_POINTS,
+    SMALLEST_WINDOW_BYTES,
     WINDOW_OVERHEAD_BYTES,
     WINDOW_POINT_BYTES,
 )
@@ -41,11 +45,8 @@ SPLICE_MIN_M = 1.0
 #: (two COMMAND_LONG frames, B on the air: MAVLink 2 header and checksum, trailing zeros trimmed).
 COMMAND_FRAME_BYTES = 2 * 44
 #: A loss/back reallocation waits at most this long (s) for the survey's boats to take their
-#: channel's current link plan and for their uplink to have room for a window again (a join
-#: window names a released slot for 120 s).
+#: channel's current link plan and for their uplink to have room for a window again.
 LINK_WAIT_MAX_S = 150.0
-#: The smallest window the GCS sends (B): its header and MIN_WINDOW_POINTS sub-waypoints.
-SMALLEST_WINDOW_BYTES = WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * MIN_WINDOW_POINTS
 
 
 class Splicer:
@@ -131,13 +132,14 @@ class Splicer:
 
 
 def _window_room(ch, plan, now_s: float) -> int:
-    """The bytes a cycle's GCS slot leaves for windows (``ch``'s channel, ``plan`` its plan):
-    less a join window that names released slots, which goes every cycle for
-    :data:`gcs.core.channel.RELEASED_LISTED_S` after a slot is given back while the plan keeps a
-    join window (53 B for one slot, of the 79 B a 10x demo's slot holds)."""
+    """The bytes a cycle's GCS slot leaves for windows on average (``ch``'s channel, ``plan`` its
+    plan): less the share of a join window naming released slots (53 B for one slot) that comes
+    to a cycle. The core names them only in a cycle where the smallest window still fits after
+    it, or every :data:`~gcs.core.channel.RELEASED_EVERY_CYCLES` cycles, for
+    :data:`~gcs.core.channel.RELEASED_LISTED_S` after a slot is given back."""
     released = ch.released_ids(now_s)
     join = JOIN_FRAME_BYTES + MAX_JOINED + len(released) if released else 0
-    return plan.uplink_bytes_per_cycle - join
+    return plan.uplink_bytes_per_cycle - math.ceil(join / RELEASED_EVERY_CYCLES)
 
 
 __all__ = [
