@@ -4,43 +4,16 @@ sailed again, and the area ends covered."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
 from gcs.core import CoreConfig, GcsCore
 from gcs.sitl.harness import Harness
 from gcs.survey import DeskConfig, SurveyDesk
-from planner import GeoOrigin, to_geodetic
 from planner.survey_cover import cross_track_stats
-from planner.survey_io import resolve_area
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-
-ORIGIN = GeoOrigin(57.0525, 9.927)  # the Limfjord demo's origin
-
-
-def _area_file(tmp_path, x0, y0, x1, y1):
-    lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
-    water = resolve_area("limfjord").parent / "limfjord_water.geojson"
-    doc = {
-        "type": "FeatureCollection",
-        "water_file": str(water),
-        "features": [
-            {
-                "type": "Feature",
-                "properties": {"role": "area"},
-                "geometry": {
-                    "type": "Polygon",
-                    "coordinates": [np.column_stack([lon, lat]).tolist()],
-                },
-            }
-        ],
-    }
-    f = tmp_path / "area.geojson"
-    f.write_text(json.dumps(doc))
-    return f
+from tests._areas import ORIGIN, box_area_file
 
 
 @pytest.fixture
@@ -53,7 +26,7 @@ def fleet(tmp_path):
     desk = SurveyDesk(core, DeskConfig(policy="auto", update_period_s=2.0))
     core.verb_handlers["survey"] = desk.command
     h.on_action = lambda a, t: desk.on_action(a, t)
-    return core, h, desk, _area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
+    return core, h, desk, box_area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
 
 
 def _run(h, desk, seconds, step=2.0):
@@ -126,7 +99,7 @@ def test_a_survey_by_data_finishes_calmly_with_infill_for_idle_boats_only(tmp_pa
     core.verb_handlers["survey"] = desk.command
     h.on_action = lambda a, t: desk.on_action(a, t)
     h.run(15.0)
-    area = _area_file(tmp_path, 50.0, -10.0, 210.0, 90.0)
+    area = box_area_file(tmp_path, 50.0, -10.0, 210.0, 90.0)
     core.command(
         {
             "verb": "survey",

@@ -10,8 +10,6 @@ dropped; the books get the desk's ``min_depth_m`` at start and restore, not at t
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -19,34 +17,9 @@ from gcs.core import CommandError, CoreConfig, GcsCore
 from gcs.sitl.harness import Harness
 from gcs.survey import DeskConfig, SurveyDesk
 from gcs.survey.desk import STALE_TRIES
-from planner import GeoOrigin, to_geodetic
-from planner.survey_io import resolve_area
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-
-ORIGIN = GeoOrigin(57.0525, 9.927)  # the Limfjord demo's origin
-
-
-def _area_file(tmp_path, x0, y0, x1, y1):
-    lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
-    water = resolve_area("limfjord").parent / "limfjord_water.geojson"
-    doc = {
-        "type": "FeatureCollection",
-        "water_file": str(water),
-        "features": [
-            {
-                "type": "Feature",
-                "properties": {"role": "area"},
-                "geometry": {
-                    "type": "Polygon",
-                    "coordinates": [np.column_stack([lon, lat]).tolist()],
-                },
-            }
-        ],
-    }
-    f = tmp_path / "area.geojson"
-    f.write_text(json.dumps(doc))
-    return f
+from tests._areas import ORIGIN, box_area_file
 
 
 @pytest.fixture
@@ -62,7 +35,7 @@ def fleet(tmp_path):
     jobs: list = []
     desk.runner = jobs.append  # the test is the worker
     h.run(15.0)  # the boats are found and fused
-    return core, h, desk, jobs, _area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
+    return core, h, desk, jobs, box_area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
 
 
 def test_a_plan_off_the_loop_is_booked_when_it_comes_back_and_not_when_stale(fleet):

@@ -8,8 +8,6 @@ speed, and the boats' true tracks must stay on their paths across the splice.
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -19,38 +17,14 @@ from gcs.sitl.harness import Harness
 from gcs.survey import DeskConfig, SurveyDesk
 from gcs.survey.desk import COMMAND_FRAME_BYTES
 from gcs.uplink import first_window_latency_s
-from planner import GeoOrigin, to_geodetic
-from planner.survey_io import resolve_area
 from simulator.fleet import SimFleet
 from simulator.paths import cross_track_error
 from simulator.radio import RadioChannel, RadioParams
+from tests._areas import ORIGIN, box_area_file
 
-ORIGIN = GeoOrigin(57.0525, 9.927)  # the Limfjord demo's origin
 #: The boats' cross-track on a straight line under the harness's guidance and 2 % loss: the
 #: survey demo's lines measure RMS 0.15-0.29 m and at most 0.92 m (summary lines' cross_track).
 LINE_XTE_MAX_M = 1.0
-
-
-def _area_file(tmp_path, x0, y0, x1, y1):
-    lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
-    water = resolve_area("limfjord").parent / "limfjord_water.geojson"
-    doc = {
-        "type": "FeatureCollection",
-        "water_file": str(water),
-        "features": [
-            {
-                "type": "Feature",
-                "properties": {"role": "area"},
-                "geometry": {
-                    "type": "Polygon",
-                    "coordinates": [np.column_stack([lon, lat]).tolist()],
-                },
-            }
-        ],
-    }
-    f = tmp_path / "area.geojson"
-    f.write_text(json.dumps(doc))
-    return f
 
 
 def _on_polyline_m(pts: np.ndarray, p: np.ndarray) -> tuple[float, float]:
@@ -74,7 +48,7 @@ def test_a_boat_replanned_mid_line_starts_its_new_path_ahead_on_its_old_one(tmp_
     core.verb_handlers["survey"] = desk.command
     h.on_action = lambda a, t: desk.on_action(a, t)
     h.run(15.0)
-    area = _area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
+    area = box_area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
     core.command(
         {"verb": "survey", "id": "s1", "area": str(area), "vessels": [1, 2, 3], "swath_m": 40.0},
         h.t_s,
