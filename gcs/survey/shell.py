@@ -8,16 +8,17 @@ on ``oceano/<fleet>/survey/<id>/...``, and writes the survey records to the stat
 from its last record: the tracks up to then count as covered, nothing done is sailed again.
 A record that cannot be restored is logged and counted, never a reason to stop the GCS.
 
-**Plans on a worker** (``offload``, the default, as in :class:`gcs.service.GcsService`): the plans
-of the desk (:class:`~gcs.survey.plan_job.PlanJob`, 0.35-0.41 s of CPU for a 64-boat survey)
-run on one ``concurrent.futures`` thread, and each comes back to the desk on the loop at the next
-:meth:`SurveyShell.tick` (:meth:`SurveyDesk.plan_done`). The planner is Python and numpy/shapely
-and holds the GIL for most of it, so the worker does not add a core: it gives the loop the GIL
-back at every switch interval (``sys.getswitchinterval()``, 5 ms) and whenever a GEOS or numpy
-call releases it, so no loop step waits for a whole plan — a 415 ms step becomes steps of a few
-ms each, slowed by the share of the core the worker takes while it runs (benchmarks/gcs.py
-``--in-process`` prints the longest steps). Without ``offload`` (the sans-IO tests' harnesses) the
-desk plans inline, as before. A planner error other than SurveyError is a fault (counted, and
+**Plans on a worker** (``offload``, off by default): the plans of the desk
+(:class:`~gcs.survey.plan_job.PlanJob`, 0.35-0.41 s of CPU for a 64-boat survey) can run on one
+``concurrent.futures`` thread, each coming back to the desk on the loop at the next
+:meth:`SurveyShell.tick` (:meth:`SurveyDesk.plan_done`). In process on a simulated clock that cut
+the found second's longest step from 415 to 23 ms (``benchmarks/gcs.py --in-process``); in the
+real process it made the GCS worse: the planner holds the GIL, the loop gives it up at every
+socket call and waits up to a switch interval (5 ms) to get it back (the convoy effect), so 1 000
+vessels' frames queued behind it: ``benchmarks/gcs.py --seconds 20`` on a quiet machine, seconds
+0/1/2 p99 1 383/1 021/371 ms with the worker against 794/183/43 ms inline (p50 of second 1: 759
+against 3.1 ms). So the service plans inline, as before, until the plan runs in a process of its
+own. A planner error other than SurveyError is a fault (counted, and
 the plan counts as failed).
 """
 
@@ -51,7 +52,7 @@ class SurveyShell:
         bus=None,
         execute: Callable[[list], None] = lambda actions: None,
         fault: Callable[[str, BaseException], None] = lambda where, exc: None,
-        offload: bool = True,
+        offload: bool = False,
     ) -> None:
         self.config = config
         self.desk = SurveyDesk(
