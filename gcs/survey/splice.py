@@ -44,6 +44,12 @@ SPLICE_MIN_M = 1.0
 #: The ARM and AUTO commands that the core's ``start`` queues with a replanned boat's first window
 #: (two COMMAND_LONG frames, B on the air: MAVLink 2 header and checksum, trailing zeros trimmed).
 COMMAND_FRAME_BYTES = 2 * 44
+#: Cycles added to the first window's expected latency: one lost window's retry
+#: (:meth:`gcs.uplink.UplinkTiming.timeout`, two cycles). Planned from short of where the boat is
+#: when its window lands, the new path starts behind it (a survey e2e: 4 of 18 windows retried on
+#: a flickering sped-up link, a boat 5.7 m off at its splice); planned from further on, the boat
+#: only sails its held path a little longer, and stops at its held end at worst.
+RETRY_CYCLES = 2.0
 #: A loss/back reallocation waits at most this long (s) for the survey's boats to take their
 #: channel's current link plan and for their uplink to have room for a window again.
 LINK_WAIT_MAX_S = 150.0
@@ -92,12 +98,15 @@ class Splicer:
             self.stats["splices_to_held_end"] = self.stats.get("splices_to_held_end", 0) + 1
         else:
             window = WINDOW_OVERHEAD_BYTES + WINDOW_POINT_BYTES * path.window_points
-            latency_s = first_window_latency_s(
-                plan.cycle_s,
-                per_cycle,
-                plan.gcs_slot_s,
-                min(window, per_cycle) + COMMAND_FRAME_BYTES,
-                max(replanned, 1),
+            latency_s = (
+                first_window_latency_s(
+                    plan.cycle_s,
+                    per_cycle,
+                    plan.gcs_slot_s,
+                    min(window, per_cycle) + COMMAND_FRAME_BYTES,
+                    max(replanned, 1),
+                )
+                + RETRY_CYCLES * plan.cycle_s
             )
         end = path.may_hold_end  # a window in flight is sailed on (it came before the new one)
         ahead = ahead_on_path(path.points, path.current_index, here[:2], latency_s, end)
@@ -145,6 +154,7 @@ def _window_room(ch, plan, now_s: float) -> int:
 __all__ = [
     "COMMAND_FRAME_BYTES",
     "LINK_WAIT_MAX_S",
+    "RETRY_CYCLES",
     "SMALLEST_WINDOW_BYTES",
     "SPLICE_MIN_M",
     "Splicer",

@@ -15,7 +15,7 @@ from gcs.survey import DeskConfig, LiveGrid, SurveyDesk
 from gcs.survey.shoals import clearance_m
 from simulator.fleet import SimFleet
 from simulator.radio import RadioChannel, RadioParams
-from tests.gcs.test_survey_fleet import ORIGIN, _area_file
+from tests._areas import ORIGIN, box_area_file
 
 CELL_M = 5.0
 
@@ -31,7 +31,7 @@ def test_a_boat_held_ahead_of_a_shoal_is_replanned_round_it_and_sails_on(tmp_pat
     core.verb_handlers["survey"] = desk.command
     h.on_action = lambda a, t: desk.on_action(a, t)
     h.run(15.0)
-    area = _area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
+    area = box_area_file(tmp_path, 50.0, -10.0, 250.0, 98.0)
     core.command(
         {"verb": "survey", "id": "k1", "area": str(area), "vessels": [1], "swath_m": 40.0},
         h.t_s,

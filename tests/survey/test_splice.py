@@ -16,6 +16,7 @@ from gcs.core.paths import SPLICE_TOLERANCE_M, ahead_on_path
 from gcs.sitl.harness import Harness
 from gcs.survey import DeskConfig, SurveyDesk
 from gcs.survey.desk import COMMAND_FRAME_BYTES
+from gcs.survey.splice import RETRY_CYCLES
 from gcs.uplink import first_window_latency_s
 from simulator.fleet import SimFleet
 from simulator.paths import cross_track_error
@@ -68,16 +69,19 @@ def test_a_boat_replanned_mid_line_starts_its_new_path_ahead_on_its_old_one(tmp_
     desk.command({"action": "reallocate", "id": "s1"}, t_plan)
     plan = core.channels[0].plan
     window = min(28 + 5 * core.config.window_points, plan.uplink_bytes_per_cycle)
-    latency_s = first_window_latency_s(
-        plan.cycle_s,
-        plan.uplink_bytes_per_cycle,
-        plan.gcs_slot_s,
-        window + COMMAND_FRAME_BYTES,
-        3.0,
+    latency_s = (
+        first_window_latency_s(
+            plan.cycle_s,
+            plan.uplink_bytes_per_cycle,
+            plan.gcs_slot_s,
+            window + COMMAND_FRAME_BYTES,
+            3.0,
+        )
+        + RETRY_CYCLES * plan.cycle_s
     )
     # 1 s cycle, 0.15 s GCS slot (122 B): half a cycle, then the 3 boats' windows and commands
-    # (3 x 210 B: the 6th slot)
-    assert latency_s == pytest.approx(0.5 + 5 * plan.cycle_s + plan.gcs_slot_s), latency_s
+    # (3 x 210 B: the 6th slot), and one lost window's retry (two cycles)
+    assert latency_s == pytest.approx(0.5 + 7 * plan.cycle_s + plan.gcs_slot_s), latency_s
     assert desk.stats["splices"] == 3
     walked = 0.0
     for vid, (pts, cur, held, here) in old.items():
