@@ -347,8 +347,8 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
             bus_at[second + 1] = dataclasses.astuple(bus.stats())
             desk = service.survey.desk
             print(
-                f"survey: {service.survey.stats['plans_off_loop']} plans off the loop, "
-                f"{desk.stats.get('stale_plans', 0)} stale, {desk.stats['reallocations']} booked"
+                f"survey: {desk.stats.get('stale_plans', 0)} stale plans, "
+                f"{desk.stats['reallocations']} booked"
             )
             fields = [f.name for f in dataclasses.fields(bus.stats())]
             service.close()

@@ -8,33 +8,26 @@ on ``oceano/<fleet>/survey/<id>/...``, and writes the survey records to the stat
 from its last record: the tracks up to then count as covered, nothing done is sailed again.
 A record that cannot be restored is logged and counted, never a reason to stop the GCS.
 
-**Plans on a worker** (``offload``, off by default): the plans of the desk
-(:class:`~gcs.survey.plan_job.PlanJob`, 0.35-0.41 s of CPU for a 64-boat survey) can run on one
-``concurrent.futures`` thread, each coming back to the desk on the loop at the next
-:meth:`SurveyShell.tick` (:meth:`SurveyDesk.plan_done`). In process on a simulated clock that cut
-the found second's longest step from 415 to 23 ms (``benchmarks/gcs.py --in-process``); in the
-real process it made the GCS worse: the planner holds the GIL, the loop gives it up at every
-socket call and waits up to a switch interval (5 ms) to get it back (the convoy effect), so 1 000
-vessels' frames queued behind it: ``benchmarks/gcs.py --seconds 20`` on a quiet machine, seconds
-0/1/2 p99 1 383/1 021/371 ms with the worker against 794/183/43 ms inline (p50 of second 1: 759
-against 3.1 ms). So the service plans inline, as before, until the plan runs in a process of its
-own. A planner error other than SurveyError is a fault (counted, and
-the plan counts as failed).
+**Plans inline.** The desk asks its plans as pure jobs (:class:`~gcs.survey.plan_job.PlanJob`,
+0.35-0.41 s of CPU for a 64-boat survey; :attr:`SurveyDesk.runner`), and here they run inline on
+the loop. On a worker thread they cut the in-process found second's longest step from 415 to
+23 ms (``benchmarks/gcs.py --in-process``) but made the real process worse: the planner holds the
+GIL, the loop gives it up at every socket call and waits up to a switch interval (5 ms) to get it
+back (the convoy effect), so 1 000 vessels' frames queued behind it (``benchmarks/gcs.py
+--seconds 20``, quiet: seconds 0/1/2 p99 1 383/1 021/371 ms on the worker against 794/183/43 ms
+inline). A plan in a process of its own is what is left.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 from planner.files import TRUSTED
 
 from ..errors import CommandError, StoreError, SurveyError
 from .desk import DeskConfig, SurveyDesk
-from .plan_job import PlanJob
 from .record import from_record, to_record
 
 log = logging.getLogger("oceano.gcs.survey")
@@ -52,7 +45,6 @@ class SurveyShell:
         bus=None,
         execute: Callable[[list], None] = lambda actions: None,
         fault: Callable[[str, BaseException], None] = lambda where, exc: None,
-        offload: bool = False,
     ) -> None:
         self.config = config
         self.desk = SurveyDesk(
@@ -77,42 +69,10 @@ class SurveyShell:
         self._next_persist_s = 0.0
         self.started = not config.area  # nothing configured: nothing to start
         self._resume: set[str] = set()
-        self.stats = {"restored": 0, "restore_errors": 0, "published": 0, "plans_off_loop": 0}
-        self._pool: ThreadPoolExecutor | None = None
-        self._done: queue.SimpleQueue[tuple[PlanJob, Future]] = queue.SimpleQueue()
-        if offload:
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="oceano-survey-plan")
-            self.desk.runner = self._submit
-
-    def _submit(self, job: PlanJob) -> None:
-        """Run ``job`` on the worker; its future comes back through the queue (any thread)."""
-        assert self._pool is not None
-        self.stats["plans_off_loop"] += 1
-        fut = self._pool.submit(job.run)
-        fut.add_done_callback(lambda f: self._done.put((job, f)))
-
-    def _take_plans(self, now_s: float) -> None:
-        """The plans the worker finished, to the desk (on the loop)."""
-        while True:
-            try:
-                job, fut = self._done.get_nowait()
-            except queue.Empty:
-                return
-            plan, error = None, None
-            try:
-                plan = fut.result()
-            except SurveyError as exc:
-                error = exc
-            except Exception as exc:  # a planner bug: counted, the plan failed
-                self._fault("survey.plan", exc)
-                error = SurveyError(f"survey {job.survey_id}: planning failed: {exc!r}")
-            self._execute(self.desk.plan_done(job, plan, error, now_s))
+        self.stats = {"restored": 0, "restore_errors": 0, "published": 0}
 
     def close(self) -> None:
-        """Stop the worker (a plan under way is finished and dropped; none queued is run), then
-        write the last record (:meth:`persist`)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+        """Write the last record (:meth:`persist`)."""
         self.persist()
 
     def restore(self) -> None:
@@ -144,9 +104,7 @@ class SurveyShell:
             self.desk.on_action(a, now_s)
 
     def tick(self, now_s: float) -> None:
-        """Start the configured survey when it can, take finished plans, update, publish,
-        persist."""
-        self._take_plans(now_s)
+        """Start the configured survey when it can, update, publish, persist."""
         if not self.started and all(self.desk.position(v) is not None for v in self.config.vessels):
             self.started = True
             request = {

@@ -20,9 +20,8 @@ import numpy as np
 import pytest
 
 from gcs.survey import from_record
-from planner import GeoOrigin, to_geodetic
 from planner.survey_cover import cross_track_stats
-from planner.survey_io import resolve_area
+from tests._areas import box_area_file
 from tests.procs import PY, free_tcp_port, free_udp_port, wait_until
 
 pytestmark = pytest.mark.e2e
@@ -30,29 +29,6 @@ SPEED = 10.0
 # Planning the survey holds the GCS's loop for a fraction of a wall second; ten times faster, that
 # is seconds of GCS time, which would read as the boats' silence: the lost timeout is longer here.
 LOST_AFTER_S = 20.0
-ORIGIN = GeoOrigin(57.0525, 9.927)
-
-
-def _area(tmp_path: Path) -> Path:
-    x0, y0, x1, y1 = 40.0, -10.0, 200.0, 98.0  # three lines of 160 m at 36 m spacing
-    lat, lon = to_geodetic(np.array([x0, x1, x1, x0, x0]), np.array([y0, y0, y1, y1, y0]), ORIGIN)
-    doc = {
-        "type": "FeatureCollection",
-        "water_file": str(resolve_area("limfjord").parent / "limfjord_water.geojson"),
-        "features": [
-            {
-                "type": "Feature",
-                "properties": {"role": "area"},
-                "geometry": {
-                    "type": "Polygon",
-                    "coordinates": [np.column_stack([lon, lat]).tolist()],
-                },
-            }
-        ],
-    }
-    f = tmp_path / "area.geojson"
-    f.write_text(json.dumps(doc))
-    return f
 
 
 def _book(db: Path):
@@ -92,8 +68,9 @@ def test_a_survey_survives_kill_9_of_the_gcs_without_resailing_done_lines(tmp_pa
     port = free_udp_port()
     db = tmp_path / "gcs.db"
     cfg = tmp_path / "gcs.toml"
+    area = box_area_file(tmp_path, 40.0, -10.0, 200.0, 98.0)  # three lines of 160 m, 36 m apart
     cfg.write_text(
-        f'[survey]\narea = "{_area(tmp_path)}"\nvessels = [1, 2]\nid = "s1"\nswath_m = 40.0\n'
+        f'[survey]\narea = "{area}"\nvessels = [1, 2]\nid = "s1"\nswath_m = 40.0\n'
         "overlap = 0.1\nupdate_period_s = 0.5\n"
         # 1b asks for no full coverage: the lines decide when the survey is done, as without sonar
         'order = "1b"\n'
