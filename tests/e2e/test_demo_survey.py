@@ -1,13 +1,9 @@
 """``oceano demo --survey`` end to end, as real processes on loopback (issue 18's target).
 
 The GCS (embedded router, state DB), the radio relay at 5 % loss and four SITL boats survey
-the west half of the bundled Limfjord area (``--area``); the last boat's process is stopped once
-half the area is covered, and its lines go to the other three. Sped up 10x on every clock: about
-115 s of wall time (the whole area took 108-163 s). On this half a boat replanned when the lines
-moved once sailed its old path to its end and held there 36 m off the new path until its windows
-came; the desk now plans a moving boat's route from where it will be when its first window lands,
-as a splice of the path it holds (:meth:`gcs.survey.desk.SurveyDesk.start_pose`), so the
-cross-track bound below holds across the change of path.
+the bundled Limfjord area; the last boat's process is stopped once half the area is covered,
+and its lines go to the other three. Sped up 10x on every clock: about 150 s of wall time for
+the 1 450 simulated s the survey takes.
 """
 
 from __future__ import annotations
@@ -19,7 +15,7 @@ from gcs.demo import DemoConfig, run_demo
 from gcs.demo.analysis import load_path_history, load_states
 from gcs.demo.survey import read_book
 from planner.survey_cover import ALONG_LINE_RAD
-from tests.procs import free_tcp_port, west_of_the_survey_area
+from tests.procs import free_tcp_port
 
 pytestmark = pytest.mark.e2e
 #: How far (m) the metres sailed along a line may stray from the metres the route builder planned
@@ -100,7 +96,6 @@ def test_the_survey_demo_covers_the_area_with_one_boat_dropped_and_sails_no_line
     cfg = DemoConfig(
         boats=4,
         survey=True,
-        area=str(west_of_the_survey_area(tmp_path / "west.geojson")),  # half the lines
         sonar=False,  # judged by the tracks (issue 18); the soundings' survey: test_demo_bathymetry
         loss=0.05,
         speed=10.0,
