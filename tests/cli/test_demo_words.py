@@ -90,6 +90,7 @@ def _written(lines: list[str]) -> list[Path]:
 
 def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> None:
     out = tmp_path / "out"
+    started = time.monotonic()
     # 200 simulated s: on a loaded machine the first states may come 90 s in (the boat joins on a
     # wall clock ten times faster), and the lines still come every 10 simulated s after that.
     proc = _popen(
@@ -112,6 +113,7 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
     try:
         lines = _Reader(proc).rest(180.0)
         proc.wait(timeout=30)
+        wall_s = time.monotonic() - started
         assert proc.stderr is not None
         err = proc.stderr.read().splitlines()
     finally:
@@ -139,7 +141,10 @@ def test_a_piped_demo_prints_progress_and_names_its_files(tmp_path: Path) -> Non
     link = summary["link"]  # in simulated seconds, next to the real radio
     assert link["capacity_bytes_per_s"] == 960.0 and link["baud"] == 9600
     assert 0 < link["throughput_bytes_per_s"] < 960.0
-    assert 180.0 <= link["elapsed_s"] <= 260.0
+    # The relay runs from before the boat joins to the demo's end: at least the 200 simulated s
+    # (less the first state's wait), never longer than the demo process lived at 10x. A loaded CI
+    # read 260.004 simulated s (26 wall s), the boat joining late; a fixed 260 s bound failed.
+    assert 180.0 <= link["elapsed_s"] <= 10.0 * wall_s, (link["elapsed_s"], wall_s)
 
 
 def test_ctrl_c_on_the_demo_still_writes_the_summary(tmp_path: Path) -> None:
