@@ -327,6 +327,16 @@ def _checked(cfg: GcsConfig, w: str, base: Path | None) -> GcsConfig:
             f"{w}: admission.roster = {list(cfg.admission.roster)}: expected vessel ids ({exc})",
             "admission.roster",
         ) from None
+    seen: set[int] = set()
+    for i, k in enumerate(cfg.survey.keel):
+        kw = f"survey.keel[{i}].vessel"
+        try:
+            check_vessel(k.vessel)
+        except VesselIdError as exc:
+            raise ConfigError(f"{w}: {kw}: {exc}", kw) from None
+        if k.vessel in seen:
+            raise ConfigError(f"{w}: {kw} = {k.vessel}: that vessel has a limit already", kw)
+        seen.add(k.vessel)
     changes: dict[str, Any] = {"source": w}
     if any(o.signing_key for o in outs):  # the operators' key files, resolved
         changes["mavlink_out"] = (

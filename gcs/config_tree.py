@@ -257,6 +257,14 @@ class CommandLimits(_Table, frozen=True):
     max_points: Annotated[int, Meta(ge=1, le=1_000_000)] = _CORE.max_points
 
 
+class KeelConfig(_Table, frozen=True):
+    """One vessel's own under-keel limit (``[[survey.keel]]``: ``vessel``, ``min_depth_m``), in
+    place of ``[survey] min_depth_m``: a boat of deeper draft needs more water."""
+
+    vessel: Annotated[int, Meta(ge=1)]
+    min_depth_m: Annotated[float, Meta(gt=0, le=100)]
+
+
 class SurveyConfig(_Table, frozen=True):
     """A fleet survey the GCS runs (``[survey]``, :mod:`gcs.survey`): started once every vessel
     listed has a position; ``policy`` ``auto`` gives a lost boat's lines to the others (``manual``:
@@ -284,6 +292,8 @@ class SurveyConfig(_Table, frozen=True):
     # Under-keel safety (gcs.survey.keel): a survey boat whose nadir depth or the grid on its path
     # ahead is shallower than this is held, with an alert (m; none: no check).
     min_depth_m: Annotated[float, Meta(gt=0, le=100)] | None = None
+    # ... a vessel's own limit in place of that one (its routes: the deepest of the survey's boats)
+    keel: tuple[KeelConfig, ...] = ()
     # A boat held for shallow water ahead gets its remaining work replanned round the shoal
     # (gcs.survey.shoals); false: it stays held for the operator.
     keel_replan: bool = True

@@ -239,7 +239,8 @@ class SurveyDesk:
                 self.core.config.limits,
                 order=args.get("order", self.config.order),
                 target_coverage=self.config.target_coverage,
-                min_depth_m=self.config.min_depth_m,  # the first plan keeps clear of shoals too
+                # the first plan keeps clear of shoals too, for the deepest keel of its boats
+                min_depth_m=self.config.plan_min_depth_m(vids),
             )
         except FileRefusedError as exc:
             raise OperatorFileError(
@@ -282,12 +283,15 @@ class SurveyDesk:
         """Hold each of ``book``'s boats whose path ahead crosses water its grid says is too
         shallow."""
         grid = book.grid
-        book.min_depth_m = self.config.min_depth_m  # the plans keep clear of the shoals too
-        if grid is None or self.config.min_depth_m is None:
+        book.min_depth_m = self.config.plan_min_depth_m(book.boats)  # the plans keep clear too
+        if grid is None or book.min_depth_m is None:
             return []
         out: list = [Notice("warning", n.text()) for n in book.guard.take_notices()]
         for vid in sorted(book.boats):
-            self.keel.min_depth_m.setdefault(vid, self.config.min_depth_m)
+            limit = self.config.min_depth_for(vid)
+            if limit is None:
+                continue
+            self.keel.min_depth_m.setdefault(vid, limit)
             v = self.core.vessels.get(vid)
             path = getattr(v, "path", None)
             if v is None or v.fused is None or path is None:
@@ -442,8 +446,9 @@ class SurveyDesk:
                 if a.vid in book.boats or a.vid in book.tracks:
                     book.add_soundings(a.report, a.horizontal_sigma_m)
                     surveying = surveying or a.vid in book.boats
-            if surveying and self.config.min_depth_m is not None:
-                self.keel.min_depth_m.setdefault(a.vid, self.config.min_depth_m)
+            limit = self.config.min_depth_for(a.vid)
+            if surveying and limit is not None:
+                self.keel.min_depth_m.setdefault(a.vid, limit)
             if self.keel.limit(a.vid) is not None:
                 p = self.position(a.vid)
                 alert = self.keel.nadir(a.vid, a.report.nadir_m, None if p is None else p[:2])
@@ -662,7 +667,7 @@ class SurveyDesk:
 
     def restore(self, books: list[SurveyBook]) -> None:
         for b in books:
-            b.min_depth_m = self.config.min_depth_m  # a reallocation at once keeps clear of shoals
+            b.min_depth_m = self.config.plan_min_depth_m(b.boats)  # a reallocation at once too
             self.surveys[b.survey_id] = b
             if b.grid is not None:  # a console gets every tile again, full
                 self._feeds.setdefault(b.survey_id, TileFeed()).full_due = True

@@ -36,6 +36,9 @@ class DeskConfig:
     #: Under-keel safety (:mod:`gcs.survey.keel`): a survey boat whose nadir depth, or the grid on
     #: its path ahead, is shallower than this is held and an alert raised (m; None: no check).
     min_depth_m: float | None = None
+    #: Vessels whose limit is their own (vessel id, m), in place of ``min_depth_m``: a boat of
+    #: deeper draft needs more water; each vessel once.
+    vessel_min_depth_m: tuple[tuple[int, float], ...] = ()
     #: A boat the keel watch holds for shoal water on its path ahead gets its own work replanned
     #: round the shoals the grid knows (:meth:`SurveyBook.replan`) instead of staying held.
     keel_replan: bool = True
@@ -45,6 +48,15 @@ class DeskConfig:
             math.isfinite(self.min_depth_m) and 0 < self.min_depth_m <= 100
         ):
             raise SurveyError(f"survey min_depth_m = {self.min_depth_m!r}: expected (0, 100] m")
+        seen: set[int] = set()
+        for vid, limit in self.vessel_min_depth_m:
+            if vid in seen:
+                raise SurveyError(f"survey keel: vessel {vid} given twice")
+            seen.add(vid)
+            if not (math.isfinite(limit) and 0 < limit <= 100):
+                raise SurveyError(
+                    f"survey keel: vessel {vid} min_depth_m = {limit!r}: expected (0, 100] m"
+                )
         if self.order not in ORDERS:
             raise SurveyError(f"survey order {self.order!r}: expected one of {tuple(ORDERS)}")
         if not (math.isfinite(self.target_coverage) and 0 < self.target_coverage <= 1):
@@ -63,6 +75,23 @@ class DeskConfig:
             raise SurveyError(
                 f"survey reallocate_after_s = {self.reallocate_after_s!r}: expected 0..3600 s"
             )
+
+    def min_depth_for(self, vid: int) -> float | None:
+        """Vessel ``vid``'s under-keel limit (m): its own, else the fleet's (None: not watched)."""
+        return dict(self.vessel_min_depth_m).get(vid, self.min_depth_m)
+
+    def plan_min_depth_m(self, vids) -> float | None:
+        """The limit a survey's routes keep clear for (m): the deepest of its boats' (``vids``),
+        since any of its lines may go to any of them at the next reallocation; None when none of
+        them is watched. A survey with no boats yet (restored before its plan) takes the deepest
+        limit configured."""
+        vids = list(vids)
+        if vids:
+            limits = [x for x in (self.min_depth_for(v) for v in vids) if x is not None]
+        else:
+            limits = [x for _, x in self.vessel_min_depth_m]
+            limits += [] if self.min_depth_m is None else [self.min_depth_m]
+        return max(limits) if limits else None
 
 
 __all__ = ["POLICIES", "DeskConfig"]

@@ -57,6 +57,7 @@ class SurveyShell:
                 target_coverage=config.target_coverage,
                 infill_settle_s=config.infill_settle_s,
                 min_depth_m=config.min_depth_m,
+                vessel_min_depth_m=tuple((k.vessel, k.min_depth_m) for k in config.keel),
                 keel_replan=config.keel_replan,
             ),
         )
