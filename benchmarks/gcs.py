@@ -2,7 +2,7 @@
 
     python benchmarks/gcs.py [--vessels 1000] [--rate 5] [--batch 5] [--seconds 20]
                              [--no-summaries] [--cells-per-frame 31] [--frame-period 12]
-                             [--in-process]
+                             [--in-process [--profile DIR]]
 
 Starts ``oceano gcs`` as its own process (embedded Zenoh router, no tlog), sends every
 vessel's OCEANO_SAMPLE_BATCH frames over UDP on loopback from this process, and subscribes to
@@ -26,13 +26,17 @@ the GCS finds the whole fleet; the script prints each second's p99 and the first
 against a steady second's (the median of the per-second p99 from second 2 on).
 
 ``--in-process`` runs none of this: the same frames through an in-process service on a simulated
-clock, for the work of each second rather than its latencies (:func:`in_process`).
+clock, for the work of each second rather than its latencies (:func:`in_process`); with
+``--profile DIR`` it also writes each simulated second's cProfile of the loop's work alone
+(``DIR/second-K.prof``: the frames and steps, not the benchmark's own encoding), to compare what
+the found second runs with what a steady one does (``python -m pstats DIR/second-0.prof``).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import json
 import os
 import socket
@@ -110,6 +114,12 @@ def main() -> None:
         "--in-process",
         action="store_true",
         help="no processes, no wall clock: the GCS's work per simulated second (see in_process)",
+    )
+    ap.add_argument(
+        "--profile",
+        type=Path,
+        metavar="DIR",
+        help="with --in-process: DIR/second-K.prof, the loop's work of each simulated second",
     )
     args = ap.parse_args()
     if not 1 <= args.vessels <= PER_NETWORK * 100:
@@ -279,7 +289,7 @@ def main() -> None:
     )
 
 
-STEP_PHASES = ("alive", "tick", "mavlink_out", "persist", "survey", "words", "mesh")
+STEP_PHASES = ("alive", "tick", "mavlink_out", "persist", "plans", "survey", "words", "mesh")
 
 
 def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
@@ -292,6 +302,7 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
     No subscriber and no wall clock: these are work counts, not latencies, and they hold on a
     loaded machine far better than the latencies do (CPU time still swells under load)."""
     import asyncio
+    import cProfile
     from collections import defaultdict
 
     from gcs.bus import BusConfig, FleetBus
@@ -309,10 +320,25 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
     bus_at: dict[int, tuple] = {}
 
     walls: dict[int, list[tuple[float, str]]] = defaultdict(list)
+    profiles: dict[int, cProfile.Profile] = defaultdict(cProfile.Profile)
+    collections: dict[int, list[tuple[int, float, int]]] = defaultdict(list)  # (gen, ms, objects)
+    gc_at = [0.0]
+
+    def on_gc(phase: str, info: dict) -> None:  # the collector's own cost, by generation
+        if phase == "start":
+            gc_at[0] = time.perf_counter()
+            return
+        ms = 1000 * (time.perf_counter() - gc_at[0])
+        objects = len(gc.get_objects(info["generation"])) if info["generation"] == 2 else 0
+        collections[int(now[0] - 100.0)].append((info["generation"], ms, objects))
 
     def timed(second: int, name: str, f, *a) -> None:
+        prof = profiles[second] if args.profile else None
         c0, w0 = time.thread_time(), time.perf_counter()
-        f(*a)
+        if prof is None:
+            f(*a)
+        else:
+            prof.runcall(f, *a)
         dt = 1000 * (time.thread_time() - c0)
         cpu[second][name] += dt
         units[second].append((dt, name))
@@ -322,6 +348,7 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
         with FleetBus(BusConfig(fleet="bench", listen=("tcp/127.0.0.1:0",))) as bus:
             service = GcsService(cfg, bus=bus, clock=lambda: now[0], wall=lambda: 1.7e9 + now[0])
             await service.start()
+            gc.callbacks.append(on_gc)
             names = [f"link{n}" for n in range(networks)]
             steps = service.steps
             next_tick, second = 0.0, -1
@@ -338,17 +365,23 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
                 addr = ("127.0.0.1", 40000 + network)
                 kind = "telemetry" if telemetry else "depth"
                 # the datagram, then the fuse the loop runs once it has read what had arrived
+                prof = profiles[second] if args.profile else None
                 c0 = time.thread_time()
+                if prof is not None:
+                    prof.enable()
                 service.radio.on_data(names[network], frame, addr)
                 await asyncio.sleep(0)  # the loop runs the fuse the datagram asked for
+                if prof is not None:
+                    prof.disable()
                 dt = 1000 * (time.thread_time() - c0)
                 cpu[second][kind] += dt
                 units[second].append((dt, kind))
             bus_at[second + 1] = dataclasses.astuple(bus.stats())
+            gc.callbacks.remove(on_gc)
             desk = service.survey.desk
             print(
                 f"survey: {desk.stats.get('stale_plans', 0)} stale plans, "
-                f"{desk.stats['reallocations']} booked"
+                f"{desk.stats['reallocations']} booked; plans {service.plans.stats}"
             )
             fields = [f.name for f in dataclasses.fields(bus.stats())]
             service.close()
@@ -368,6 +401,12 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
             longest = ", ".join(f"{n} {ms:.1f}" for ms, n in sorted(units[k], reverse=True)[:4])
             wall_ms, wall_name = max(walls[k], default=(0.0, "-"))
             longest += f"; longest step's wall time {wall_name} {wall_ms:.1f} ms"
+            full = [(ms, n) for g, ms, n in collections[k] if g == 2]
+            longest += (
+                f"; collections {len(collections[k])}, "
+                f"{sum(ms for _, ms, _ in collections[k]):.1f} ms"
+                + "".join(f", a full one {ms:.1f} ms ({n} objects)" for ms, n in full)
+            )
             print(
                 f"  {k}: {totals[k]:.0f} ms (telemetry {c['telemetry']:.0f}, depth "
                 f"{c['depth']:.0f}; {steps_ms}); declared {d['publishers']} publishers, "
@@ -382,6 +421,11 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
             )
 
     asyncio.run(drive())
+    if args.profile:
+        args.profile.mkdir(parents=True, exist_ok=True)
+        for k, prof in profiles.items():
+            prof.dump_stats(args.profile / f"second-{k}.prof")
+        print(f"profiles: {args.profile}/second-K.prof, K = 0-{max(profiles)}")
 
 
 if __name__ == "__main__":

@@ -1,15 +1,11 @@
 """The GCS service: the protocol core, its links, Zenoh, the records and MAVLink out, on asyncio.
 
-:class:`GcsService` only composes: it holds the sans-IO :class:`gcs.core.GcsCore`, one
-collaborator per job around it, and carries the core's actions to them: the oceano links and
-the tlog (:mod:`gcs.service.links`), the stock autopilots over MAVSDK
-(:mod:`gcs.service.standard`), MAVLink out (:mod:`gcs.service.proxies`), the state DB
-(:mod:`gcs.service.persistence`), the bus and the ``--states-out`` lines
-(:mod:`gcs.service.publisher`, :mod:`gcs.service.states`), the words
-(:mod:`gcs.service.words`), the commands (:mod:`gcs.service.commands`), its reports
-(:mod:`gcs.service.report`), the survey (:mod:`gcs.survey.shell`) and, among several GCS, the
-mesh (:mod:`gcs.mesh`). Operator commands arrive on a Zenoh thread and are handed to the event loop,
-so the core is only ever touched from one thread.
+:class:`GcsService` only composes: it holds the sans-IO :class:`gcs.core.GcsCore` and one
+collaborator per job, and carries the core's actions to them: oceano links and tlog (``links``),
+MAVSDK autopilots (``standard``), MAVLink out (``proxies``), the state DB (``persistence``), the
+bus and ``--states-out`` (``publisher``, ``states``), ``words``, ``commands``, ``report`` (all in
+:mod:`gcs.service`), the survey (:mod:`gcs.survey.shell`, its plans in a process of their own:
+``plans``), the mesh of several GCS (:mod:`gcs.mesh`). Operator commands come on a Zenoh thread.
 """
 
 from __future__ import annotations
@@ -29,6 +25,7 @@ from ..mesh import MeshWatch
 from .commands import OperatorCommands, operator_files
 from .links import FusePump, RadioLinks
 from .persistence import Persistence
+from .plans import PlanProcess
 from .proxies import MavlinkOut
 from .publisher import FleetPublisher
 from .report import ServiceReport
@@ -99,6 +96,7 @@ class GcsService:
         status = report.service_status
         self.commands = OperatorCommands(core, config, files, stats, mesh, clock, execute, status)
         self.survey = SurveyShell(core, config.survey, db.store, bus, execute, fault)
+        self.plans = PlanProcess(self.survey.desk, clock, eager=bool(config.survey.area))
         self.watch = None
         if mesh is not None:
             self.watch = MeshWatch(mesh, core, radio.links, bus, execute, self._publish, wall)
@@ -215,6 +213,7 @@ class GcsService:
             ("tick", lambda now, quiet: self._execute(self.core.tick(now))),
             ("mavlink_out", lambda now, quiet: quiet or self.mavlink_out.tick(now)),
             ("persist", lambda now, quiet: self.persistence.tick(now)),
+            ("plans", lambda now, quiet: quiet or self._execute(self.plans.poll(now))),
             ("survey", lambda now, quiet: quiet or self.survey.tick(now)),
             ("words", lambda now, quiet: self.narrator.say(now)),
             ("mesh", lambda now, quiet: None if self.watch is None else self.watch.step(now)),
@@ -242,6 +241,7 @@ class GcsService:
             self.mesh.close()
         self.standard.close()
         self.persistence.close(self.clock(), before=self.survey.close)  # its plans, its record
+        self.plans.close()  # a plan still out is dropped (the record holds the survey's state)
         self.radio.close()
         self.mavlink_out.close()
         self.states.close()
