@@ -347,7 +347,12 @@ def in_process(args: argparse.Namespace, plan: list, extra: list[str]) -> None:
     async def drive() -> None:
         with FleetBus(BusConfig(fleet="bench", listen=("tcp/127.0.0.1:0",))) as bus:
             service = GcsService(cfg, bus=bus, clock=lambda: now[0], wall=lambda: 1.7e9 + now[0])
+            c0 = time.thread_time()
             await service.start()
+            print(
+                f"start: {1000 * (time.thread_time() - c0):.0f} ms of the loop thread's CPU, "
+                f"{bus.stats().keys_reserved} vessel keys reserved on the bus"
+            )
             gc.callbacks.append(on_gc)
             names = [f"link{n}" for n in range(networks)]
             steps = service.steps

@@ -11,13 +11,23 @@ present. Operator commands arrive as queries on ``oceano/<fleet>/command`` and a
 with a JSON envelope (:mod:`gcs.bus.payloads`). Zenoh runs queryable callbacks (and so the
 command handler) on its own threads, never on the caller's asyncio loop: see
 :func:`gcs.bus.asyncio_handler`.
+
+**Keys reserved ahead** (:meth:`FleetBus.reserve`). Inside a running GCS, declaring a vessel's
+publisher cost 177-492 µs of the loop (growing with the publishers declared: zenoh walks its
+resources), 1 408 of them in the second a fleet of 1 000 is found. Before it is ready, the GCS
+declares the key expressions of every vessel its networks can hold (``declare_keyexpr``, at most
+:data:`RESERVE_MAX_KEYS`); a reserved key needs no publisher: its puts go through the session on
+the declared expression (``session.put``, routes cached like a publisher's), so finding a vessel
+costs 8-9 µs a key instead (``benchmarks/gcs.py --in-process``, the same run's counts). A key
+outside the reservation gets a publisher as before. A reserved key is a resource of this
+session's router only: nothing is put on it until its vessel is found, no console sees it.
 """
 
 from __future__ import annotations
 
 import json
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,6 +51,10 @@ from .payloads import (
     encode_payload,
     error_envelope,
 )
+
+#: At most this many key expressions :meth:`FleetBus.reserve` declares: 4 networks of 254 vessels,
+#: 4 keys each (0.1-0.3 s at start-up; it grows with the square of the keys).
+RESERVE_MAX_KEYS = 4096
 
 #: What :meth:`FleetBus.serve_commands` calls: the decoded command in, the result dict out.
 CommandHandler = Callable[[dict], Mapping[str, Any]]
@@ -67,8 +81,11 @@ class BusStats:
     #: ``MAX_COMMAND_DEPTH``.
     commands_refused: int = 0
     alive_tokens: int = 0
-    #: Vessel keys with a publisher declared (``state``, ``path``, ``link``: one each).
+    #: Vessel keys with a publisher declared (``state``, ``path``, ``link``: one each; a reserved
+    #: key's put through the session counts as one).
     publishers: int = 0
+    #: Vessel keys declared ahead (:meth:`FleetBus.reserve`).
+    keys_reserved: int = 0
     #: Sessions (logins) the login gate let through and refused (:class:`gcs.bus.gate.GateStats`).
     sessions_admitted: int = 0
     sessions_refused_rate: int = 0
@@ -76,12 +93,33 @@ class BusStats:
     sessions_failed: int = 0
 
 
+class _ReservedPut:
+    """A reserved key's puts: through the session on its declared expression (no publisher)."""
+
+    __slots__ = ("key_expr", "session")
+
+    def __init__(self, session: zenoh.Session, key_expr: zenoh.KeyExpr) -> None:
+        self.session, self.key_expr = session, key_expr
+
+    def put(self, data: bytes, timestamp: zenoh.Timestamp) -> None:
+        self.session.put(
+            self.key_expr,
+            data,
+            encoding=zenoh.Encoding.APPLICATION_JSON,
+            congestion_control=zenoh.CongestionControl.DROP,
+            timestamp=timestamp,
+        )
+
+    def undeclare(self) -> None:
+        """Nothing: the key stays reserved (its vessel may come back) until the bus closes."""
+
+
 class _Slot:
     """One vessel key: its publisher and the latest payload (for the queryable)."""
 
     __slots__ = ("key", "key_expr", "latest", "publisher")
 
-    def __init__(self, key: str, publisher: zenoh.Publisher) -> None:
+    def __init__(self, key: str, publisher: zenoh.Publisher | _ReservedPut) -> None:
         self.key = key
         self.key_expr = zenoh.KeyExpr(key)
         self.publisher = publisher
@@ -111,6 +149,7 @@ class FleetBus:
         self._lock = threading.Lock()
         self._slots: dict[tuple[str, int], _Slot] = {}
         self._tokens: dict[int, zenoh.LivelinessToken] = {}
+        self._reserved: dict[str, zenoh.KeyExpr] = {}  # key -> its declared expression
         self._queryables: list[zenoh.Queryable] = []
         self._command_queryables: list[zenoh.Queryable] = []
         self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
@@ -224,6 +263,12 @@ class FleetBus:
                 entity.undeclare()
             except Exception:  # already gone with a dying session: nothing left to free
                 pass
+        reserved, self._reserved = list(self._reserved.values()), {}
+        for key_expr in reserved if session is not None else ():
+            try:
+                session.undeclare(key_expr)
+            except Exception:
+                pass
         try:
             if session is not None:
                 session.close()
@@ -304,6 +349,27 @@ class FleetBus:
         if (kind, vessel) not in self._slots:
             self._slot(self._require_open(), kind, vessel)
 
+    def reserve(self, vessels: Iterable[int], limit: int = RESERVE_MAX_KEYS) -> int:
+        """Declare the key expressions of ``vessels``' keys (``state``, ``path``, ``link``,
+        ``alive``), in order, until ``limit`` keys are reserved (module docstring: *Keys reserved
+        ahead*); how many were declared now. Idempotent. For start-up: it takes 0.1-0.3 s for
+        4 096 keys, time that grows with the square of the keys."""
+        session = self._require_open()
+        declared = 0
+        for vessel in vessels:
+            for kind in (*KINDS, ALIVE):
+                key = self.key(vessel, kind)
+                if key in self._reserved:
+                    continue
+                if len(self._reserved) >= limit:
+                    return declared
+                try:
+                    self._reserved[key] = session.declare_keyexpr(key)
+                except Exception as exc:
+                    raise BusError(f"declaring {key}: {exc}") from exc
+                declared += 1
+        return declared
+
     def put_survey(self, survey_id: str, kind: str, payload: Mapping[str, Any]) -> None:
         """Put a survey payload on ``survey/<id>/<kind>`` (:data:`~gcs.bus.keys.SURVEY_KINDS`), on
         change."""
@@ -341,6 +407,10 @@ class FleetBus:
         with self._lock:
             slot = self._slots.get((kind, vessel))
             if slot is None:
+                reserved = self._reserved.get(key)
+                if reserved is not None:  # no declaration at all: module docstring
+                    slot = self._slots[(kind, vessel)] = _Slot(key, _ReservedPut(session, reserved))
+                    return slot
                 publisher = session.declare_publisher(
                     key,
                     encoding=zenoh.Encoding.APPLICATION_JSON,
@@ -402,7 +472,7 @@ class FleetBus:
         with self._lock:
             if vessel in self._tokens:
                 return
-            self._tokens[vessel] = session.liveliness().declare_token(key)
+            self._tokens[vessel] = session.liveliness().declare_token(self._reserved.get(key, key))
 
     def undeclare_alive(self, vessel: int) -> None:
         """Withdraw ``vessel/<vessel>/alive`` (the vessel was declared lost). Idempotent."""
@@ -510,6 +580,7 @@ class FleetBus:
             counts = dict(self._counts)
             counts["alive_tokens"] = len(self._tokens)
             counts["publishers"] = len(self._slots)
+            counts["keys_reserved"] = len(self._reserved)
         for gate in self._gates:
             for name, value in vars(gate.stats()).items():
                 counts[name] += value

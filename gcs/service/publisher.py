@@ -17,15 +17,21 @@ second in which they were found carrying 40 % of the declarations. A vessel lost
 never gets a token. Its link report's publisher is declared with its token (the core reports a
 found vessel's link at once, then every second): a link report of a vessel still waiting for its
 turn is not put (``links_deferred``), the next one a second later is.
+
+Before the service is ready, :meth:`FleetPublisher.reserve` has the bus reserve the keys of every
+vessel its networks can hold (:meth:`gcs.bus.FleetBus.reserve`): a found vessel's keys then need
+no publisher declared (8-9 µs a key instead of 177-492 µs inside a loaded loop, the 1 408 of a
+fleet of 1 000 found in one second), and its token goes on a declared key.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 from ..core import Alive, Publish
+from ..vessel_id import MAX_SYSID, vessel_id
 from .states import StatesWriter
 from .stats import ServiceStats
 
@@ -76,6 +82,20 @@ class FleetPublisher:
             del self.pending[a.vid]  # lost before its turn: never declared
         else:
             self.bus.undeclare_alive(a.vid)
+
+    def reserve(self, networks: Iterable[int]) -> int:
+        """Reserve the bus's keys of every vessel of ``networks`` (system ids 1-254 each, the
+        lowest network first, up to the bus's limit); how many keys were declared."""
+        if self.bus is None:
+            return 0
+        nets = sorted(set(networks))
+        try:
+            return int(
+                self.bus.reserve(vessel_id(n, s) for n in nets for s in range(1, MAX_SYSID + 1))
+            )
+        except Exception as exc:  # a bus failure never stops the GCS: keys come when found
+            self.stats.fault("bus.reserve", exc)
+            return 0
 
     def declare_due(self, limit: int = TOKENS_PER_STEP) -> int:
         """Declare the tokens of up to ``limit`` found vessels, oldest first; how many."""

@@ -201,9 +201,9 @@ class GcsService:
         cc = self.core.config
         for signed in (False, True):
             price_batches(cc.rate_hz, cc.cycle_s, signed=signed, steps=cc.steps)
-        # What exists now (modules, dialect tables, zenoh, the kernel) lives as long as the service:
-        # out of the collector's sight, a full collection (~100 ms with 1 000 vessels) skips it.
-        gc.collect()
+        self.publisher.reserve(lc.network for lc in self.config.links)  # the bus's keys, ahead
+        # What exists now (modules, tables, zenoh, the kernel, keys) lives as long as the service:
+        gc.collect()  # out of the collector's sight, full collections (~100 ms) skip it
         gc.freeze()
         self.narrator.started(self.clock())
         self.ready.set()
