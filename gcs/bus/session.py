@@ -18,8 +18,11 @@ resources), 1 408 of them in the second a fleet of 1 000 is found. Before it is 
 declares the key expressions of every vessel its networks can hold (``declare_keyexpr``, at most
 :data:`RESERVE_MAX_KEYS`); a reserved key needs no publisher: its puts go through the session on
 the declared expression (``session.put``, routes cached like a publisher's), so finding a vessel
-costs 8-9 µs a key instead (``benchmarks/gcs.py --in-process``, the same run's counts). A key
-outside the reservation gets a publisher as before. A reserved key is a resource of this
+costs 8-9 µs a key instead (``benchmarks/gcs.py --in-process``, the same run's counts). A put
+through the session costs a little more than one through a publisher (10.8-13.8 µs against
+8.5-9.7, JSON included), so once the found fleet is in, :meth:`FleetBus.settle` gives those keys
+their publishers a few at a time (the service: a few a loop step, after the tokens). A key outside
+the reservation gets a publisher at its first put, as before. A reserved key is a resource of this
 session's router only: nothing is put on it until its vessel is found, no console sees it.
 """
 
@@ -150,6 +153,7 @@ class FleetBus:
         self._slots: dict[tuple[str, int], _Slot] = {}
         self._tokens: dict[int, zenoh.LivelinessToken] = {}
         self._reserved: dict[str, zenoh.KeyExpr] = {}  # key -> its declared expression
+        self._unsettled: dict[tuple[str, int], None] = {}  # slots putting through the session
         self._queryables: list[zenoh.Queryable] = []
         self._command_queryables: list[zenoh.Queryable] = []
         self._counts: dict[str, int] = dict.fromkeys(BusStats.__dataclass_fields__, 0)
@@ -410,6 +414,7 @@ class FleetBus:
                 reserved = self._reserved.get(key)
                 if reserved is not None:  # no declaration at all: module docstring
                     slot = self._slots[(kind, vessel)] = _Slot(key, _ReservedPut(session, reserved))
+                    self._unsettled[(kind, vessel)] = None
                     return slot
                 publisher = session.declare_publisher(
                     key,
@@ -426,10 +431,39 @@ class FleetBus:
             return None
         return json.loads(slot.latest[0])
 
+    def settle(self, limit: int) -> int:
+        """Give up to ``limit`` of the keys that put through the session (reserved keys, found)
+        a publisher of their own, the oldest first (module docstring); how many."""
+        if not self._unsettled:
+            return 0
+        session = self._require_open()
+        done = 0
+        while self._unsettled and done < limit:
+            with self._lock:
+                kind, vessel = next(iter(self._unsettled))
+                del self._unsettled[(kind, vessel)]
+                slot = self._slots.get((kind, vessel))
+                if slot is None or not isinstance(slot.publisher, _ReservedPut):
+                    continue
+                key_expr = slot.publisher.key_expr
+            try:
+                publisher = session.declare_publisher(
+                    key_expr,
+                    encoding=zenoh.Encoding.APPLICATION_JSON,
+                    congestion_control=zenoh.CongestionControl.DROP,
+                )
+            except Exception as exc:
+                raise BusError(f"declaring a publisher on {slot.key}: {exc}") from exc
+            slot.publisher = publisher  # one reference swapped: a put uses one or the other
+            done += 1
+        return done
+
     def forget(self, vessel: int) -> None:
         """Drop a vessel's publishers, latest values and token (it left the fleet)."""
         self.undeclare_alive(vessel)
         with self._lock:
+            for kind in KINDS:
+                self._unsettled.pop((kind, vessel), None)
             slots = [
                 self._slots.pop((kind, vessel)) for kind in KINDS if (kind, vessel) in self._slots
             ]

@@ -21,7 +21,9 @@ turn is not put (``links_deferred``), the next one a second later is.
 Before the service is ready, :meth:`FleetPublisher.reserve` has the bus reserve the keys of every
 vessel its networks can hold (:meth:`gcs.bus.FleetBus.reserve`): a found vessel's keys then need
 no publisher declared (8-9 µs a key instead of 177-492 µs inside a loaded loop, the 1 408 of a
-fleet of 1 000 found in one second), and its token goes on a declared key.
+fleet of 1 000 found in one second), and its token goes on a declared key. A step with no token
+due gives :data:`SETTLES_PER_STEP` of those keys their publishers (:meth:`gcs.bus.FleetBus.settle`:
+a put through one is cheaper), so a fleet found at once is settled in the seconds after.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ from .stats import ServiceStats
 
 #: Liveliness tokens declared at most per loop step (:meth:`FleetPublisher.declare_due`).
 TOKENS_PER_STEP = 4
+#: Keys given their publisher at most per loop step with no token due (:meth:`declare_due`).
+SETTLES_PER_STEP = 4
 
 
 @dataclass(frozen=True)
@@ -98,8 +102,14 @@ class FleetPublisher:
             return 0
 
     def declare_due(self, limit: int = TOKENS_PER_STEP) -> int:
-        """Declare the tokens of up to ``limit`` found vessels, oldest first; how many."""
+        """Declare the tokens of up to ``limit`` found vessels, oldest first; how many. With none
+        due, give up to :data:`SETTLES_PER_STEP` found keys their publishers (module docstring)."""
         if not self.pending:
+            if self.bus is not None:
+                try:
+                    self.bus.settle(SETTLES_PER_STEP)
+                except Exception as exc:  # a bus failure never stops fusion
+                    self.stats.fault("bus.settle", exc)
             return 0
         if self.bus is None or self.listening():
             self.pending.clear()  # a standby says nothing of vessels (the primary does)

@@ -17,7 +17,7 @@ import zenoh
 from gcs.bus import BusConfig, FleetBus
 from gcs.bus.session import RESERVE_MAX_KEYS
 from gcs.core import Alive
-from gcs.service.publisher import FleetPublisher
+from gcs.service.publisher import SETTLES_PER_STEP, FleetPublisher
 from gcs.service.states import StatesWriter
 from gcs.service.stats import ServiceStats
 from tests.gcs.test_bus import Collector, barrier, client, decoded, free_endpoint
@@ -72,6 +72,27 @@ def test_reserved_keys_carry_the_first_puts_and_tokens_and_show_nothing_else(bus
     assert bus.stats().publishers == 2 and bus.stats().keys_reserved == 1016
 
 
+def test_found_keys_are_settled_onto_publishers_a_few_at_a_time_and_still_carry_puts(bus, endpoint):
+    bus.reserve([1, 2, 3])
+    for v in (1, 2, 3):
+        bus.put(v, "state", {"vessel": v, "t_s": 1.0})
+    bus.forget(3)  # gone before its turn: nothing to settle
+    assert bus.settle(1) == 1 and bus.settle(5) == 1 and bus.settle(5) == 0
+    with client(endpoint) as c:
+        states = Collector()
+        c.declare_subscriber("oceano/test/vessel/*/state", states)
+        barrier(c, "test")
+        for v in (1, 2):
+            assert bus.put(v, "state", {"vessel": v, "t_s": 2.0}) is True
+        assert states.wait(lambda items: len(items) >= 2)
+        latest = sorted(
+            str(r.ok.key_expr) for r in c.get("oceano/test/vessel/*/state", timeout=10.0)
+        )
+    assert sorted(decoded(x)["vessel"] for x in states.items) == [1, 2]
+    assert latest == ["oceano/test/vessel/1/state", "oceano/test/vessel/2/state"]
+    assert bus.stats().publishers == 2
+
+
 def test_reserve_stops_at_its_limit(bus):
     assert bus.reserve([1, 2, 3], limit=6) == 6  # vessel 1's four keys, two of vessel 2's
     assert bus.stats().keys_reserved == 6
@@ -83,6 +104,7 @@ class _Bus:
     def __init__(self) -> None:
         self.reserved: list[int] = []
         self.alive: list[int] = []
+        self.settled: list[int] = []
 
     def reserve(self, vessels) -> int:
         self.reserved += list(vessels)
@@ -94,6 +116,10 @@ class _Bus:
     def prepare(self, vid: int, kind: str) -> None:
         pass
 
+    def settle(self, limit: int) -> int:
+        self.settled.append(limit)
+        return 0
+
 
 def test_the_publisher_reserves_every_system_id_of_its_networks_lowest_first():
     fake = _Bus()
@@ -102,6 +128,8 @@ def test_the_publisher_reserves_every_system_id_of_its_networks_lowest_first():
     assert fake.reserved == [*range(1, 255), *range(2001, 2255)]
     pub.alive(Alive(2017, True))
     assert pub.declare_due() == 1 and fake.alive == [2017]  # found: declared as before
+    assert fake.settled == []  # a step with a token due settles nothing
+    assert pub.declare_due() == 0 and fake.settled == [SETTLES_PER_STEP]
     no_bus = FleetPublisher(None, StatesWriter(None), ServiceStats(), lambda: 0.0, lambda: False)
     assert no_bus.reserve([0]) == 0
 

@@ -24,6 +24,9 @@ class _Bus:
     def prepare(self, vid: int, kind: str) -> None:
         self.calls.append((f"prepare {kind}", vid))
 
+    def settle(self, limit: int) -> int:
+        return 0  # nothing reserved here (tests/gcs/test_bus_reserve.py)
+
     def put(self, vid: int, kind: str, payload: dict) -> None:
         self.calls.append((f"put {kind}", vid))
 
