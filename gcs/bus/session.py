@@ -13,17 +13,17 @@ command handler) on its own threads, never on the caller's asyncio loop: see
 :func:`gcs.bus.asyncio_handler`.
 
 **Keys reserved ahead** (:meth:`FleetBus.reserve`). Inside a running GCS, declaring a vessel's
-publisher cost 177-492 µs of the loop (growing with the publishers declared: zenoh walks its
-resources), 1 408 of them in the second a fleet of 1 000 is found. Before it is ready, the GCS
-declares the key expressions of every vessel its networks can hold (``declare_keyexpr``, at most
-:data:`RESERVE_MAX_KEYS`); a reserved key needs no publisher: its puts go through the session on
-the declared expression (``session.put``, routes cached like a publisher's), so finding a vessel
-costs 8-9 µs a key instead (``benchmarks/gcs.py --in-process``, the same run's counts). A put
-through the session costs a little more than one through a publisher (10.8-13.8 µs against
-8.5-9.7, JSON included), so once the found fleet is in, :meth:`FleetBus.settle` gives those keys
-their publishers a few at a time (the service: a few a loop step, after the tokens). A key outside
-the reservation gets a publisher at its first put, as before. A reserved key is a resource of this
-session's router only: nothing is put on it until its vessel is found, no console sees it.
+publisher cost 177-492 µs of the loop (growing with the publishers declared), 1 408 of them in
+the second a fleet of 1 000 is found. Before it is ready, the GCS declares the key expressions of
+every vessel its networks can hold (``declare_keyexpr``, at most :data:`RESERVE_MAX_KEYS`); a
+reserved key needs no publisher: its puts go through the session on the declared expression
+(``session.put``), so finding a vessel costs 8-9 µs a key instead (``benchmarks/gcs.py
+--in-process``, the same run's counts). A put through the session costs a little more than one
+through a publisher (10.8-13.8 µs against 8.5-9.7, JSON included), so once the found fleet is in,
+:meth:`FleetBus.settle` gives those keys their publishers a few at a time (the service: a few a
+loop step, after the tokens). A key outside the reservation gets a publisher at its first put,
+as before. A reserved key is a resource of this session's router only: nothing is put on it
+until its vessel is found, no console sees it.
 """
 
 from __future__ import annotations
