@@ -17,10 +17,12 @@ books it if the survey's book has not moved meanwhile. The wire is a frame a mes
 length (big endian), then a pickle (the child is this GCS's own code, started by it: nothing
 else writes to these pipes).
 
-The child is started at the loop's first step when a survey is configured (``eager``: its
-imports paid before the fleet is found), else at the first job. A child that cannot be started
-or dies leaves the plans to the loop, inline as before (``plans_inline`` in :attr:`stats`,
-logged once): a survey is never left waiting on a planner that is gone.
+The child is started with the service when a survey is configured (``eager``: its imports,
+~1 s of CPU on the other core, paid while the GCS starts, before the fleet is found), else at the
+first job. It holds nothing worth keeping: :meth:`PlanProcess.close` closes its stdin and kills
+it if it has not ended within 0.2 s (still importing, or planning a job nobody will book). A
+child that cannot be started or dies leaves the plans to the loop, inline as before
+(``plans_inline`` in :attr:`stats`, logged once): a survey never waits on a planner that is gone.
 """
 
 from __future__ import annotations
@@ -83,13 +85,13 @@ class PlanProcess:
 
     ``desk`` is a :class:`~gcs.survey.desk.SurveyDesk` (or None): this becomes its ``runner``,
     and what comes back goes to its ``plan_done`` (the actions returned by :meth:`poll`);
-    ``clock`` is the service's (s); ``eager``: start the child at the first :meth:`poll`."""
+    ``clock`` is the service's (s); ``eager``: start the child now."""
 
     def __init__(self, desk: Any, clock: Callable[[], float], eager: bool = False) -> None:
         if desk is not None:
             desk.runner = self.submit
         self._done: Callable[..., list] = desk.plan_done if desk is not None else _no_desk
-        self._clock, self._eager = clock, eager
+        self._clock = clock
         self._proc: subprocess.Popen[bytes] | None = None
         self._dead = False
         self._queue: deque[Any] = deque()  # jobs asked, the first one out at the child
@@ -97,6 +99,8 @@ class PlanProcess:
         self._buf = bytearray()
         self._ready: list = []  # actions of plans run inline at submit, for the next poll
         self.stats = {"plans_out": 0, "plans_back": 0, "plans_inline": 0, "job_bytes": 0}
+        if eager:
+            self.start()
 
     def start(self) -> None:
         """Start the child now (idempotent); a failure leaves the plans inline."""
@@ -123,9 +127,6 @@ class PlanProcess:
 
     def poll(self, now_s: float) -> list:
         """What came back since the last step, handed to the desk: its core actions."""
-        if self._eager and self._proc is None:
-            self._eager = False
-            self.start()
         actions, self._ready = self._ready, []
         if not self._out or self._proc is None:
             return actions
@@ -153,7 +154,7 @@ class PlanProcess:
         return actions
 
     def close(self) -> None:
-        """Stop the child (stdin closed: it ends; killed if it does not within 2 s)."""
+        """Stop the child (stdin closed: it ends; killed if it has not within 0.2 s)."""
         proc, self._proc = self._proc, None
         if proc is None:
             return
@@ -164,7 +165,7 @@ class PlanProcess:
                 except OSError:  # a child already gone: what was buffered for it is moot
                     pass
         try:
-            proc.wait(timeout=2.0)
+            proc.wait(timeout=0.2)
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()

@@ -106,3 +106,12 @@ def test_a_child_gone_leaves_the_plans_to_the_loop(planner) -> None:
     assert plans.poll(2.0) == ["booked b"]
     assert plans.stats["plans_inline"] == 2 and [j.survey_id for j, _, _ in desk.back] == ["a", "b"]
     assert all(e is None and p is not None for _, p, e in desk.back)
+
+
+def test_close_ends_a_child_at_once_even_while_it_imports() -> None:
+    plans = PlanProcess(None, lambda: 0.0, eager=True)  # started now: still importing
+    proc = plans._proc
+    assert proc is not None and proc.poll() is None
+    plans.close()
+    assert proc.poll() is not None and plans._proc is None  # reaped: no process left behind
+    plans.close()  # idempotent
