@@ -8,14 +8,15 @@ on ``oceano/<fleet>/survey/<id>/...``, and writes the survey records to the stat
 from its last record: the tracks up to then count as covered, nothing done is sailed again.
 A record that cannot be restored is logged and counted, never a reason to stop the GCS.
 
-**Plans inline.** The desk asks its plans as pure jobs (:class:`~gcs.survey.plan_job.PlanJob`,
+**Plans off the loop.** The desk asks its plans as pure jobs (:class:`~gcs.survey.plan_job.PlanJob`,
 0.35-0.41 s of CPU for a 64-boat survey; :attr:`SurveyDesk.runner`), and here they run inline on
 the loop. On a worker thread they cut the in-process found second's longest step from 415 to
 23 ms (``benchmarks/gcs.py --in-process``) but made the real process worse: the planner holds the
 GIL, the loop gives it up at every socket call and waits up to a switch interval (5 ms) to get it
 back (the convoy effect), so 1 000 vessels' frames queued behind it (``benchmarks/gcs.py
 --seconds 20``, quiet: seconds 0/1/2 p99 1 383/1 021/371 ms on the worker against 794/183/43 ms
-inline). A plan in a process of its own is what is left.
+inline). So the service gives the desk a process of its own as its runner
+(:class:`gcs.service.plans.PlanProcess`, a GIL of its own); here, without one, plans run inline.
 """
 
 from __future__ import annotations
