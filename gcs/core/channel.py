@@ -20,6 +20,19 @@ beacon comes where they expect one, and every boat that hears it keeps its slot.
 On a plan with a depth slot (:mod:`gcs.core.linkplan`) the channel also keeps whose turn it is:
 :meth:`Channel.depth_turn` goes round the plan's slots in order and names the next vessel that
 may send in it this cycle (one that holds the plan in force), or 0, the GCS's own turn.
+
+The GCS may also take a turn that is a vessel's, **lending the depth slot to its uplink** when the
+uplink has more waiting than its own slot holds (:mod:`gcs.core.transmit`): the uplink is bursty
+(a survey's routes at its start, infill, replans, a fleet's setup) and the depth cells can wait
+(each boat queues its closed cells, :class:`simulator.vehicle.telemetry.DepthFrames`). A lent
+cycle moves no vessel's turn on: the round robin resumes where it stood, so every vessel's depth
+waits one cycle more and none loses its turn to another. :meth:`Channel.lend_depth` bounds it with
+a credit: every cycle of a depth slot earns ``share`` of a turn, a lent cycle spends a whole one,
+and the credit is kept to a round of the turns (``share`` × the plan's vessels, at least one).
+Over any run of ``W`` cycles the GCS then takes at most ``share`` × ``W`` of them and a round's
+worth more (a survey's start, after a quiet round, goes out in consecutive cycles), and each
+vessel's depth drains at ``1 - share`` of its slot's share at the worst (a sustained uplink),
+never at none.
 """
 
 from __future__ import annotations
@@ -113,6 +126,8 @@ class Channel:
             None  # restored: whether the boats' phase was taken (None: not restored)
         )
         self.depth_next = 0  # the slot index the depth slot's round robin tries first
+        self.lend_credit = 0.0  # depth turns the GCS may still take (see lend_depth)
+        self.lend_rr = 0  # where a lent cycle's uplink round robin starts (gcs.core.transmit)
 
     # ---------------------------------------------------------------- replanning
     def ask_replan(self, now_s: float) -> None:
@@ -250,6 +265,20 @@ class Channel:
                 self.depth_next = (i + 1) % n
                 return plan.slots[i].sysid
         return 0
+
+    def lend_depth(self, plan: ChannelPlan, share: float, wanted: bool) -> bool:
+        """A cycle of ``plan``'s depth slot in which a vessel's turn is due: whether the GCS takes
+        it for its uplink (``wanted``: the uplink has more waiting than its own slot holds). The
+        cycle earns ``share`` (0..1) of a turn, kept to ``max(1, share × vessels)``; a turn taken
+        spends one (see the module docstring)."""
+        if share <= 0:
+            return False
+        cap = max(1.0, share * len(plan.slots))
+        self.lend_credit = min(cap, self.lend_credit + share)
+        if wanted and self.lend_credit >= 1.0 - 1e-9:
+            self.lend_credit -= 1.0
+            return True
+        return False
 
     def round_robin(self, vessels: Sequence[T]) -> list[T]:
         """``vessels`` in this cycle's uplink order: each cycle starts one further along."""

@@ -20,7 +20,13 @@ beacon always goes), and is told what each cycle wrote.
 On a plan with a depth slot the beacon also names the vessel whose turn in it this cycle is
 (:meth:`gcs.core.channel.Channel.depth_turn`: round robin over the vessels that hold the plan in
 force and are not lost); a cycle whose turn is nobody's is the GCS's, and its uplink runs on into
-the depth slot (its bytes are added to the uplink budget).
+the depth slot (its bytes are added to the uplink budget). The GCS also **lends itself** a turn that
+is a vessel's when the cycle before ended with uplink waiting that its own slot did not take (a
+setup frame due, a path window due or due again), as far as :meth:`gcs.core.channel.Channel.
+lend_depth`'s credit allows (``depth_lend_share`` of the turns, a round of them at once): such a
+cycle's beacon names nobody, and the vessels' round robin resumes in the next. At 12 boats in a 1 s
+cycle with depth, the 5 % reserve's own 22 B hold no path window (48 B at least); with a lent turn
+the uplink holds 122 B, an 18-point window.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import dialect as mav
 from dialect import messages as dm
 from planner import GeoOrigin
 
-from ..uplink import PathUplink, UplinkFailed, UplinkTiming
+from ..uplink import PathState, PathUplink, UplinkFailed, UplinkTiming
 from .channel import RELEASED_EVERY_CYCLES, Channel
 from .join import MAX_JOINED, JoinOffer, join_window
 from .keys import FleetKeys
@@ -58,6 +64,13 @@ FOR_MANY_BYTES = (
 #: (MAVLink 2 trims it), and its frame is priced as it was before the field (the same plans then fit
 #: the same cycles, to the byte).
 DEPTH_SLOT_FIELD_BYTES = 2
+#: The share of the depth slot's turns the GCS may take for its uplink (``depth_lend_share``, see
+#: :meth:`gcs.core.channel.Channel.lend_depth`): at most every other cycle over a long burst, so a
+#: boat's depth drains at half its slot's share at the worst (4 B/s of 12 boats' 8), and its queued
+#: cells catch up when the burst ends.
+DEFAULT_DEPTH_LEND_SHARE = 0.5
+#: A path window's bytes for its airtime when its acknowledgement timeout is reckoned (B).
+WINDOW_AIRTIME_BYTES = 128
 
 
 class UplinkGate(Protocol):
@@ -97,6 +110,11 @@ class GcsTransmitter:
         #: The transmit gate: networks this GCS must not transmit on (a standby's, or fenced by a
         #: newer claim, see :mod:`gcs.mesh.role`): their cycles send nothing and change nothing.
         self.fenced: set[int] = set()
+        #: The share of a depth slot's turns the GCS may take for its uplink (0: never).
+        self.depth_lend_share = DEFAULT_DEPTH_LEND_SHARE
+        #: Networks whose last cycle left uplink waiting (the next may take the depth turn).
+        self._short: dict[int, bool] = {}
+        self._window_sent_at: dict[int, float] = {}  # vessel id -> its last path window (s)
 
     # ---------------------------------------------------------------- setup
     @staticmethod
@@ -153,18 +171,23 @@ class GcsTransmitter:
         # this cycle is.
         budget = plan.uplink_bytes_per_cycle
         turn: int | None = None
+        lent = False
         if plan.depth_slot_len_s > 0:
             holders = {
                 v.sysid
                 for v in vessels
                 if v.plan_id_acked == plan.plan_id and v.vid in records and not records[v.vid].lost
             }
-            turn = ch.depth_turn(plan, holders)
+            short = self._short.get(ch.network, False)
+            lent = bool(holders) and ch.lend_depth(plan, self.depth_lend_share, short)
+            turn = 0 if lent else ch.depth_turn(plan, holders)
             if turn:
                 self.stats["depth_turns"] = self.stats.get("depth_turns", 0) + 1
-            else:  # nobody's: the uplink runs on into the depth slot (and its guard)
+            else:  # nobody's (or lent): the uplink runs on into the depth slot (and its guard)
                 budget += int((plan.depth_slot_len_s + plan.guard_s) * plan.bytes_per_s + 1e-6)
                 self.stats["depth_turns_uplink"] = self.stats.get("depth_turns_uplink", 0) + 1
+                if lent:
+                    self.stats["depth_turns_lent"] = self.stats.get("depth_turns_lent", 0) + 1
         if self.flow is not None:  # what the radio's buffer can take (the beacon goes anyway)
             budget = self.flow.allowance(ch.network, budget, now_s)
         heartbeat = mav.MAVLink_heartbeat_message(
@@ -231,6 +254,11 @@ class GcsTransmitter:
             return actions
         # Round robin, one frame per vessel per pass, until the slot is full or nobody has anything.
         order = ch.round_robin(vessels)
+        if lent:  # a lent cycle starts after the vessel the last one served: every other cycle
+            # lent would otherwise give the first place only to the vessels at even offsets
+            k = ch.lend_rr % len(vessels)
+            order = [*vessels[k:], *vessels[:k]]
+        served: Vessel | None = None
         progress = True
         while progress and budget >= MIN_FRAME_BYTES:
             progress = False
@@ -245,10 +273,37 @@ class GcsTransmitter:
                 send = self._send_to(v, data)
                 if send is not None:
                     actions.append(send)
-                progress = True
+                served, progress = v, True
                 if budget < MIN_FRAME_BYTES:
                     break
+        if lent and served is not None:
+            ch.lend_rr = vessels.index(served) + 1
+        if plan.depth_slot_len_s > 0:
+            self._short[ch.network] = any(self._waiting(v, plan, now_s) for v in order)
         return actions
+
+    def _waiting(self, v: Vessel, plan: ChannelPlan, now_s: float) -> bool:
+        """Whether ``v`` has uplink that the cycle just run did not take: a setup frame due, or
+        (holding the plan) a path window due or due again (read from the uplink's public state,
+        the retry from when this transmitter last sent it one)."""
+        if any(now_s - i.sent_at >= self._wait(i, plan.cycle_s) for i in v.setup):
+            return True
+        rec = self.registry.vessels.get(v.vid)
+        p = v.path
+        if v.plan_id_acked != plan.plan_id or rec is None or rec.lost:
+            return False
+        if v.commands is not None and v.commands.queue:
+            c = v.commands.queue[0]
+            wait = v.commands.timing.timeout(plan.cycle_s, SHORT_FRAME_S)
+            if not c.sent or now_s - c.sent_at >= wait:
+                return True
+        if not isinstance(p, PathUplink) or p.state is not PathState.SENDING:
+            return False
+        if p.may_hold_end > p.held_end:  # a window in flight: due again at its timeout
+            sent = self._window_sent_at.get(v.vid, -float("inf"))
+            airtime = WINDOW_AIRTIME_BYTES / plan.bytes_per_s
+            return now_s - sent >= p.timing.timeout(plan.cycle_s, airtime)
+        return p.held_end < p.total and p.held_end - p.current_index < p.lookahead_points
 
     @staticmethod
     def _window_bytes(w: dm.JoinWindow) -> int:
@@ -369,6 +424,13 @@ class GcsTransmitter:
             # (to a lost vessel too: its new slot, nothing else).
             return None, []
         if v.commands is not None:
+            sig = SIGNATURE_BYTES if key is not None else 0
+            if v.commands.queue and (
+                encoder.max_frame_len(mav.MAVLINK_MSG_ID_COMMAND_LONG) + sig > budget
+            ):
+                # checked before it is taken: a 45 B command in the 22 B of a 5 % reserve ran
+                # into the depth slot and collided with the boat sending in it
+                return None, []
             msg, events = v.commands.next_frame(now_s, cycle, SHORT_FRAME_S)
             if msg is not None:
                 return encoder.encode(msg, key=key), events
@@ -387,11 +449,20 @@ class GcsTransmitter:
                 v.fused is not None and not v.path.windows_acked
             ):  # the boat may be past its start by now
                 v.path.start_near(float(v.fused.x_m), float(v.fused.y_m))
-            window, events = v.path.next_frame(now_s, cycle, 128 / plan.bytes_per_s, fit)
+            window, events = v.path.next_frame(
+                now_s, cycle, WINDOW_AIRTIME_BYTES / plan.bytes_per_s, fit
+            )
             if window is not None:
+                self._window_sent_at[v.vid] = now_s
                 return encoder.encode(window, key=key), events
             return None, events
         return None, []
 
 
-__all__ = ["MIN_FRAME_BYTES", "SMALLEST_WINDOW_BYTES", "GcsTransmitter", "UplinkGate"]
+__all__ = [
+    "DEFAULT_DEPTH_LEND_SHARE",
+    "MIN_FRAME_BYTES",
+    "SMALLEST_WINDOW_BYTES",
+    "GcsTransmitter",
+    "UplinkGate",
+]
