@@ -202,6 +202,9 @@ class RadioConfig(_Table, frozen=True):
     # The boats' depth summaries (OCEANO_DEPTH_CELLS) the plan's depth slot carries, B/s a boat;
     # none: the survey's 8 B/s with a [survey] area, else 0 (no depth slot).
     depth_bytes_per_s: Annotated[float, Meta(ge=0, le=960)] | None = None
+    # The share of the depth slot's turns the GCS may take for its uplink when it has more waiting
+    # than its own slot holds (0: never): at most every other cycle over a long burst by default.
+    depth_lend_share: Annotated[float, Meta(ge=0, le=1)] = _CORE.depth_lend_share
     # The radio's packet (B): no uplink frame longer (SiK 250, 118 with ECC; XBee 256); none: the
     # profile's (none on a transparent pipe).
     max_frame_bytes: Annotated[int, Meta(ge=64, le=280)] | None = None
@@ -380,6 +383,7 @@ class GcsConfig(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only
             rate_hz=r.rate_hz,
             cycle_s=r.cycle_s,
             uplink_reserve=r.uplink_reserve,
+            depth_lend_share=r.depth_lend_share,
             guard_s=r.guard_s,
             max_frame_bytes=(
                 r.max_frame_bytes if r.max_frame_bytes is not None else profile.packet_bytes

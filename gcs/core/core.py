@@ -156,6 +156,7 @@ class GcsCore:
             self.registry, self.keys, config.timing, self.stats, self.radios
         )
         self.transmitter.max_frame_bytes = config.max_frame_bytes
+        self.transmitter.depth_lend_share = config.depth_lend_share
         #: Reads the files commands name: trusted until a shell serving operators binds it
         #: (gcs.service.shell).
         self.files: FileAccess = TRUSTED
