@@ -58,7 +58,7 @@ Example ``gcs.toml``::
     uplink_reserve = 0.15
     guard_s = 0.005                        # the radio's turnaround between slots (s)
     # depth_bytes_per_s = 8                # the depth slot's share a boat (default 8 with a survey)
-    # depth_lend_share = 0.5               # depth turns the GCS may take for a waiting uplink
+    # depth_lend_share = 0.0               # depth turns the GCS may take for a waiting uplink
     # max_frame_bytes = 118                # the radio's packet: SiK 250 (118 with ECC), XBee 256
                                            # (default: the profile's)
     profile = "transparent"                # the radio: transparent | xbee (our own TDMA) |

@@ -152,7 +152,7 @@ class CoreConfig:
     cell_m: float = DEFAULT_CELL_M
     #: The share of the depth slot's turns the GCS may take for its uplink when it has more waiting
     #: than its own slot holds (:meth:`gcs.core.channel.Channel.lend_depth`; 0: never).
-    depth_lend_share: float = 0.5
+    depth_lend_share: float = 0.0
     #: The radio's packet (B): no uplink frame is longer (None: the slot is the only bound).
     max_frame_bytes: int | None = None
     #: The radio under every network (:mod:`gcs.core.radioplan`): ``transparent`` (our TDMA, the

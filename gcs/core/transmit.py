@@ -67,8 +67,11 @@ DEPTH_SLOT_FIELD_BYTES = 2
 #: The share of the depth slot's turns the GCS may take for its uplink (``depth_lend_share``, see
 #: :meth:`gcs.core.channel.Channel.lend_depth`): at most every other cycle over a long burst, so a
 #: boat's depth drains at half its slot's share at the worst (4 B/s of 12 boats' 8), and its queued
-#: cells catch up when the burst ends.
-DEFAULT_DEPTH_LEND_SHARE = 0.5
+#: cells catch up when the burst ends. Off by default (0): it makes no room on average (a tight
+#: reserve's bursts are what it is for: ``[radio] depth_lend_share = 0.5`` with a 5 % reserve), and
+#: a lent cycle's longer windows leave longer gaps between windows (10 s against 5 s after a slot
+#: release, tests/gcs/test_uplink_after_release.py).
+DEFAULT_DEPTH_LEND_SHARE = 0.0
 #: A path window's bytes for its airtime when its acknowledgement timeout is reckoned (B).
 WINDOW_AIRTIME_BYTES = 128
 

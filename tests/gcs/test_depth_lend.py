@@ -52,7 +52,12 @@ def test_the_credit_takes_every_other_turn_and_a_round_after_a_quiet_spell() -> 
 @pytest.fixture(scope="module")
 def survey(tmp_path_factory) -> dict:
     core = GcsCore(
-        CoreConfig(origin=ORIGIN, uplink_reserve=0.05, depth_bytes_per_s=SURVEY_DEPTH_BYTES_PER_S)
+        CoreConfig(
+            origin=ORIGIN,
+            uplink_reserve=0.05,
+            depth_bytes_per_s=SURVEY_DEPTH_BYTES_PER_S,
+            depth_lend_share=0.5,
+        )
     )
     x0 = np.zeros((BOATS, 5))
     x0[:, 0], x0[:, 1] = 20.0, np.arange(BOATS) * 40.0  # west of the area, spread across it
