@@ -6,8 +6,9 @@ profile (``transparent``, ``sik``, ``sik-multipoint``, ``xbee``): ``oceano link 
 The GCS's pty, unplugged and plugged in again mid-mission (``oceano link`` on SIGUSR1), is reopened
 and the fleet heard again within 3 s of link time. On SiK the radio injected RADIO_STATUS after the
 heartbeats it forwarded (the boats' too: they beat for it under the plan), neither buffer
-overflowed, and the link dropped for 6 s (``--outage``) comes back with every boat heard and its
-mission going on within 2 cycles. A GCS told its radio is a SiK (``--radio-profile sik``) plans by
+overflowed, and the link dropped for 6 s (``--outage``, every 30 s of link time, so that whenever
+the processes came up each boat's mission spans one) comes back with every boat heard and its
+mission going on within 3 cycles. A GCS told its radio is a SiK (``--radio-profile sik``) plans by
 the radio's TDM and its one boat (one boat per pair) finishes its mission. Times are judged in link
 time (the relay's ``started_unix`` and
 the GCS's tlog), never by the test's own clock."""
@@ -30,6 +31,7 @@ from dialect.stream import Encoder, Frame, FrameParser
 from gcs.core import CoreConfig
 from gcs.sitl.relay import serve
 from simulator.radio.sik import SikLink, SikParams
+from simulator.vehicle.radioflow import MAX_CYCLES_A_FRAME
 from tests.procs import (
     ProcessGroup,
     leg_mission,
@@ -44,9 +46,20 @@ pytestmark = pytest.mark.e2e
 SPEED = 2.0  # 3 boats at 5 Hz on a loaded 2-core machine: see tests/e2e/test_restart_quiet.py
 BOATS = (1, 2, 3)
 CYCLE_S = 1.0  # the link plan's cycle (the GCS's default)
-#: SiK: the link drops both ways for OUTAGE_S from OUTAGE_AT_S of link time, mid-mission (the boats
-#: are heard from ~15 s and sail 90 m legs, ~50 s).
-OUTAGE_AT_S, OUTAGE_S = 45.0, 6.0
+#: After an outage a boat is heard again within this many cycles: its telemetry comes at least every
+#: MAX_CYCLES_A_FRAME cycles however full its radio (simulator/vehicle/radioflow.py: the radio's
+#: buffer filled in the outage and the boat's flow control thins it), and one more for its
+#: delivery (the radio's TDM turn and its buffer ahead of the frame, or its slot moved as it was
+#: found again).
+#: Measured: 0.07-2.58 s (a frame at 2.58 s 2 of 15 outage recoveries in the first runs).
+BACK_CYCLES = MAX_CYCLES_A_FRAME + 1
+#: SiK: the link drops both ways for OUTAGE_S every OUTAGE_EVERY_S of link time from OUTAGE_EVERY_S
+#: on. One outage at a fixed time was luck: a loaded machine started the GCS and the boats ~40 s of
+#: link time after the relay, and boat 3's mission was not yet uplinked at 45 s. A 90 m leg is
+#: ~52 s of sailing (+6 s an outage), longer than a period, an outage and 5 cycles (41 s):
+#: every boat's mission spans at least one outage, whenever it began.
+OUTAGE_EVERY_S, OUTAGE_S = 30.0, 6.0
+OUTAGES = tuple((k * OUTAGE_EVERY_S, k * OUTAGE_EVERY_S + OUTAGE_S) for k in range(1, 9))
 
 
 def _tlog(path: Path) -> list[tuple[float, Frame]]:
@@ -73,16 +86,20 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
     tmp_path: Path, radio: str, gcs_form: str
 ) -> None:
     sik = radio == "sik"
-    leg_m = 90.0 if sik else 30.0  # the SiK run's missions span its outage
+    leg_m = 90.0 if sik else 30.0  # the SiK run's missions span an outage
     missions = []
     for s in BOATS:
+        # from where boat s lies (0, -10 (s - 1)) m, east: no approach to sail first (they had
+        # 25-95 m of it, 12-48 s of link time)
+        y = -10.0 * (s - 1)
         f = tmp_path / f"m{s}.toml"
-        f.write_text(leg_mission((0.0, 25.0 * s), (leg_m, 25.0 * s), name=f"boat {s}"))
+        f.write_text(leg_mission((0.0, y), (leg_m, y), name=f"boat {s}"))
         missions += ["--mission", f"{s}:{f}"]
     states, link_json, tlog = tmp_path / "states.jsonl", tmp_path / "link.json", tmp_path / "t.tlog"
     gcs_path = tmp_path / "gcs-radio"
     log = {name: tmp_path / f"{name}.log" for name in ("gcs", "link", "sim")}
-    outage = ["--outage", f"{OUTAGE_AT_S:g}:{OUTAGE_S:g}"] if sik else []
+    windows = ",".join(f"{a:g}:{b - a:g}" for a, b in OUTAGES)
+    outage = ["--outage", windows] if sik else []
     with ProcessGroup() as group:
         link = group.start(
             "link",
@@ -148,6 +165,12 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         # Mid-mission the GCS's radio is pulled out and put back: the GCS reopens its device
         # and the fleet is heard again.
         wait_until(lambda: heard() == len(BOATS), "every boat heard", [link, gcs, sim])
+        if sik:  # the replug (judged below) away from the outages: 1-3 s after one ended
+            wait_until(
+                lambda: OUTAGE_S + 1.0 < link_s(time.time()) % OUTAGE_EVERY_S < OUTAGE_S + 3.0,
+                "a quiet spell of the link",
+                [link, gcs, sim],
+            )
         before = len(read_states(states))
         unplugged = time.time()
         link.send_signal(signal.SIGUSR1)
@@ -195,12 +218,15 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
 
 
 def _outage_recovered(report: dict, heard_at: list[tuple[float, Frame]]) -> None:
-    """The outage in the relay's report and in what the GCS heard (link time): nothing from the
-    boats inside it, then each boat within 2 cycles, its mission where it was or further on."""
-    assert report["outages_s"] == [[OUTAGE_AT_S, OUTAGE_AT_S + OUTAGE_S]]
+    """The outages in the relay's report and in what the GCS heard (link time): nothing from the
+    boats inside one; and each boat, across every outage its mission spanned (its path begun
+    before, its end not reached 5 cycles after: at least one, see :data:`OUTAGES`), heard again
+    within :data:`BACK_CYCLES` cycles, its mission where it was or further on, and on within 2
+    cycles more."""
+    assert report["outages_s"] == [list(w) for w in OUTAGES]
     assert report["dropped_outage"] > 0
-    a, b = OUTAGE_AT_S, OUTAGE_AT_S + OUTAGE_S
-    assert not [t for t, _ in heard_at if a + 0.2 < t < b]  # (what left the radio before: 0.2 s)
+    for a, b in OUTAGES:  # (what left the radio before: 0.2 s)
+        assert not [t for t, _ in heard_at if a + 0.2 < t < b], f"heard in the outage at {a:g} s"
     steps = CoreConfig().steps
 
     def index(f: Frame) -> int | None:
@@ -210,16 +236,29 @@ def _outage_recovered(report: dict, heard_at: list[tuple[float, Frame]]) -> None
         return status.path[2] if status.path else None
 
     for s in BOATS:
-        mine = [(t, index(f)) for t, f in heard_at if f.sysid == s]
-        last = [i for t, i in mine if t <= a + 0.2 and i is not None]
-        first = [(t, i) for t, i in mine if t >= b and i is not None]
-        assert last and first, f"boat {s}: no path progress either side of the outage"
-        t_back, i_back = first[0]
-        assert t_back - b <= 2 * CYCLE_S, f"boat {s} heard {t_back - b:.2f} s after the outage"
-        assert i_back >= last[-1]  # the mission went on where it was (it sailed on meanwhile)
-        later = [i for t, i in first if t <= t_back + 2 * CYCLE_S]
-        assert max(later) > last[-1], f"boat {s}: no progress within 2 cycles of the outage"
-        print(f"boat {s}: heard {t_back - b:.2f} s after the outage, index {last[-1]} -> {i_back}")
+        mine = [(t, i) for t, f in heard_at if f.sysid == s and (i := index(f)) is not None]
+        assert mine, f"boat {s}: no path heard"
+        began = mine[0][0]
+        end = max(i for _, i in mine)
+        ended = min(t for t, i in mine if i == end)
+        spanned = [
+            (a, b) for a, b in OUTAGES if began <= a and b + (BACK_CYCLES + 2) * CYCLE_S < ended
+        ]
+        assert spanned, f"boat {s}: its path from {began:.1f} s to {ended:.1f} s spans no outage"
+        for a, b in spanned:
+            last = [i for t, i in mine if t <= a + 0.2]
+            first = [(t, i) for t, i in mine if t >= b]
+            t_back, i_back = first[0]
+            assert t_back - b <= BACK_CYCLES * CYCLE_S, (
+                f"boat {s} heard {t_back - b:.2f} s after {a:g} s"
+            )
+            assert i_back >= last[-1]  # the mission went on where it was (it sailed on meanwhile)
+            later = [i for t, i in first if t <= t_back + 2 * CYCLE_S]
+            assert max(later) > last[-1], f"boat {s}: no progress within 2 cycles after {a:g} s"
+            print(
+                f"boat {s}: heard {t_back - b:.2f} s after the outage at {a:g} s, "
+                f"index {last[-1]} -> {i_back}"
+            )
 
 
 def test_the_relay_on_two_ptys_carries_bytes_and_the_sik_radio_answers_heartbeats(
@@ -276,7 +315,7 @@ def test_a_gcs_on_a_sik_profile_plans_by_the_radio_and_its_boat_finishes(tmp_pat
     """``oceano gcs --radio-profile sik`` over a SiK pair on ptys, one boat (one boat per pair):
     the plan is the radio's (a slot of the whole cycle, no TDMA of ours), and the mission ends."""
     mission = tmp_path / "m1.toml"
-    mission.write_text(leg_mission((0.0, 25.0), (20.0, 25.0), name="boat 1"))
+    mission.write_text(leg_mission((0.0, 0.0), (20.0, 0.0), name="boat 1"))  # from where it lies
     states, link_json = tmp_path / "states.jsonl", tmp_path / "link.json"
     log = {name: tmp_path / f"{name}.log" for name in ("gcs", "link", "sim")}
     with ProcessGroup() as group:
