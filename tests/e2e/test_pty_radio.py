@@ -20,6 +20,8 @@ import json
 import signal
 import struct
 import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -78,13 +80,30 @@ def _tlog(path: Path) -> list[tuple[float, Frame]]:
     return out
 
 
-@pytest.mark.parametrize(
-    ("radio", "gcs_form"),
-    [("transparent", "serial"), ("sik", "serial"), ("sik-multipoint", "serial"), ("xbee", "xbee")],
-)
-def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
-    tmp_path: Path, radio: str, gcs_form: str
-) -> None:
+#: The profiles and how the GCS opens its side, the longest run (SiK's, with its outages) first.
+PROFILES = {"sik": "serial", "xbee": "xbee", "sik-multipoint": "serial", "transparent": "serial"}
+#: Runs at once: two, as the suite's other worker runs beside them. Four at once (12 processes
+#: starting together, load 7.7) took 64 s against 111 s one by one, but the replug's and the
+#: outage's margins shrank (2.02 s of 3 s; 2.48 s of 3 cycles).
+AT_ONCE = 2
+
+
+@dataclass
+class Run:
+    """One profile's run: where its files are, what the relay printed, when the test unplugged the
+    GCS's pty (wall s), or why the run failed."""
+
+    dir: Path
+    devices: dict | None = None
+    unplugged: float = 0.0
+    error: BaseException | None = None
+
+
+def _sail(tmp_path: Path, radio: str, gcs_form: str) -> Run:
+    """The relay on ``radio``, the GCS and the three boats on its ptys; the GCS's pty replugged
+    once every boat is heard; back when the missions have finished and the relay has written its
+    report."""
+    run = Run(tmp_path)
     sik = radio == "sik"
     leg_m = 90.0 if sik else 30.0  # the SiK run's missions span an outage
     missions = []
@@ -118,13 +137,8 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
             log=log["link"],
         )
         devices = wait_until(lambda: pty_devices(log["link"]), "the ptys", [link], timeout_s=30)
-        assert devices["radio"] == radio
-        assert devices["gcs_side"] == str(gcs_path) and gcs_path.is_symlink()
-        assert devices["boats_side"].startswith("/dev/pts/")
-
-        def link_s(t_unix: float) -> float:
-            return (t_unix - devices["started_unix"]) * SPEED
-
+        run.devices = devices
+        assert gcs_path.is_symlink()  # (the relay removes it as it stops)
         gcs = group.start(
             "gcs",
             "--link",
@@ -167,12 +181,14 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         wait_until(lambda: heard() == len(BOATS), "every boat heard", [link, gcs, sim])
         if sik:  # the replug (judged below) away from the outages: 1-3 s after one ended
             wait_until(
-                lambda: OUTAGE_S + 1.0 < link_s(time.time()) % OUTAGE_EVERY_S < OUTAGE_S + 3.0,
+                lambda: (
+                    OUTAGE_S + 1.0 < _link_s(run, time.time()) % OUTAGE_EVERY_S < OUTAGE_S + 3.0
+                ),
                 "a quiet spell of the link",
                 [link, gcs, sim],
             )
         before = len(read_states(states))
-        unplugged = time.time()
+        run.unplugged = time.time()
         link.send_signal(signal.SIGUSR1)
         wait_until(lambda: "reopened" in log["gcs"].read_text(), "the GCS reopened", [gcs])
 
@@ -184,6 +200,50 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
         for p in (gcs, link, sim):
             p.send_signal(signal.SIGINT)  # the relay writes its report on the way out
         link.wait(15)
+    return run
+
+
+def _link_s(run: Run, t_unix: float) -> float:
+    """Link time (simulated s since the relay started) of a wall-clock instant."""
+    assert run.devices is not None
+    return (t_unix - run.devices["started_unix"]) * SPEED
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
+    """Every profile's run, :data:`AT_ONCE` at a time: each mostly waits on its link (~8 CPU s
+    for its 20-40 s, a quarter of a core or less), and the four one after another were ~110 s of
+    a worker's time. A run that failed keeps its error for its own test to raise."""
+
+    dirs = {radio: tmp_path_factory.mktemp(radio) for radio in PROFILES}  # (not thread-safe)
+
+    def one(radio: str) -> Run:
+        where = dirs[radio]
+        try:
+            return _sail(where, radio, PROFILES[radio])
+        except BaseException as exc:  # judged (raised) by the profile's own test
+            return Run(where, error=exc)
+
+    with ThreadPoolExecutor(AT_ONCE) as pool:
+        return dict(zip(PROFILES, pool.map(one, PROFILES), strict=True))
+
+
+@pytest.mark.parametrize("radio", PROFILES)
+def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
+    runs: dict[str, Run], radio: str
+) -> None:
+    run = runs[radio]
+    if run.error is not None:
+        raise run.error
+    sik = radio == "sik"
+    link_json, tlog, states = run.dir / "link.json", run.dir / "t.tlog", run.dir / "states.jsonl"
+    log = {name: run.dir / f"{name}.log" for name in ("gcs", "link", "sim")}
+    unplugged = run.unplugged
+    devices = run.devices
+    assert devices is not None
+    assert devices["radio"] == radio
+    assert devices["gcs_side"] == str(run.dir / "gcs-radio")
+    assert devices["boats_side"].startswith("/dev/pts/")
     report = json.loads(link_json.read_text())
     assert report["speed"] == SPEED and report["frames_sent"] > 0
     assert report["pty_replugs"] == 1
@@ -195,7 +255,7 @@ def test_three_boats_complete_their_missions_over_a_radio_on_ptys(
     gap = 0.1 / SPEED
     back = max(min(t for t, f in heard_wall if t > unplugged + gap and f.sysid == s) for s in BOATS)
     heard_after_s = back - unplugged
-    heard_at = [(link_s(t), f) for t, f in heard_wall]  # link time, for the outage
+    heard_at = [(_link_s(run, t), f) for t, f in heard_wall]  # link time, for the outage
     assert heard_after_s < 3.0, f"fleet heard {heard_after_s:.1f} s after the replug"
     print(f"{radio}: fleet heard again {heard_after_s:.2f} s (wall) after the replug")
     if sik:
