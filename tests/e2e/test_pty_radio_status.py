@@ -96,9 +96,12 @@ def test_the_sik_radio_is_reported_never_a_vessel_and_its_buffer_never_fills(
     tmp_path: Path,
 ) -> None:
     missions = []
+    # From where boat s lies, (0, -10 (s - 1)) m: no 60-95 m approach first. 50 m: the RADIO_STATUS
+    # and uplink reports judged below come about one a GCS second (30 m legs: 24, bound 20).
     for s in (2, 3):
         f = tmp_path / f"m{s}.toml"
-        f.write_text(leg_mission((0.0, 25.0 * s), (30.0, 25.0 * s), name=f"boat {s}"))
+        y = -10.0 * (s - 1)
+        f.write_text(leg_mission((0.0, y), (50.0, y), name=f"boat {s}"))
         missions += ["--mission", f"{s}:{f}"]
     states, link_json = tmp_path / "states.jsonl", tmp_path / "link.json"
     log = {name: tmp_path / f"{name}.log" for name in ("gcs", "link", "sim")}
@@ -196,7 +199,8 @@ def test_the_sik_radio_is_reported_never_a_vessel_and_its_buffer_never_fills(
 
                 # Boat 1's mission comes from a ground station, through the proxy and the radio.
                 client.wait_type("HEARTBEAT", timeout_s=60)
-                items = [_item(k, e, n) for k, (e, n) in enumerate([(0, 0), (0, 25), (30, 25)])]
+                # home, then two waypoints east from where boat 1 lies (it sailed 25 m north first)
+                items = [_item(k, e, n) for k, (e, n) in enumerate([(0, 0), (25, 0), (50, 0)])]
                 client.send(mav.MAVLink_mission_count_message(1, 1, len(items)))
                 for _ in items:
                     client.send(items[client.wait_type("MISSION_REQUEST_INT").seq])
