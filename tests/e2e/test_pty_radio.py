@@ -6,7 +6,7 @@ profile (``transparent``, ``sik``, ``sik-multipoint``, ``xbee``): ``oceano link 
 The GCS's pty, unplugged and plugged in again mid-mission (``oceano link`` on SIGUSR1), is reopened
 and the fleet heard again within 3 s of link time. On SiK the radio injected RADIO_STATUS after the
 heartbeats it forwarded (the boats' too: they beat for it under the plan), neither buffer
-overflowed, and the link dropped for 6 s (``--outage``, every 30 s of link time, so that whenever
+overflowed, and the link dropped for 6 s (``--outage``, every 20 s of link time, so that whenever
 the processes came up each boat's mission spans one) comes back with every boat heard and its
 mission going on within 3 cycles. A GCS told its radio is a SiK (``--radio-profile sik``) plans by
 the radio's TDM and its one boat (one boat per pair) finishes its mission. Times are judged in link
@@ -57,11 +57,11 @@ CYCLE_S = 1.0  # the link plan's cycle (the GCS's default)
 BACK_CYCLES = MAX_CYCLES_A_FRAME + 1
 #: SiK: the link drops both ways for OUTAGE_S every OUTAGE_EVERY_S of link time from OUTAGE_EVERY_S
 #: on. One outage at a fixed time was luck: a loaded machine started the GCS and the boats ~40 s of
-#: link time after the relay, and boat 3's mission was not yet uplinked at 45 s. A 90 m leg is
-#: ~52 s of sailing (+6 s an outage), longer than a period, an outage and 5 cycles (41 s):
+#: link time after the relay, and boat 3's mission was not yet uplinked at 45 s. A 60 m leg is
+#: ~34 s of sailing (+6 s an outage), longer than a period, an outage and 5 cycles (31 s):
 #: every boat's mission spans at least one outage, whenever it began.
-OUTAGE_EVERY_S, OUTAGE_S = 30.0, 6.0
-OUTAGES = tuple((k * OUTAGE_EVERY_S, k * OUTAGE_EVERY_S + OUTAGE_S) for k in range(1, 9))
+OUTAGE_EVERY_S, OUTAGE_S = 20.0, 6.0
+OUTAGES = tuple((k * OUTAGE_EVERY_S, k * OUTAGE_EVERY_S + OUTAGE_S) for k in range(1, 12))
 
 
 def _tlog(path: Path) -> list[tuple[float, Frame]]:
@@ -105,7 +105,7 @@ def _sail(tmp_path: Path, radio: str, gcs_form: str) -> Run:
     report."""
     run = Run(tmp_path)
     sik = radio == "sik"
-    leg_m = 90.0 if sik else 30.0  # the SiK run's missions span an outage
+    leg_m = 60.0 if sik else 30.0  # the SiK run's missions span an outage
     missions = []
     for s in BOATS:
         # from where boat s lies (0, -10 (s - 1)) m, east: no approach to sail first (they had
