@@ -1,17 +1,18 @@
 """Three SITL boats and the GCS on real serial devices through an emulated radio, one test for each
-profile (``transparent``, ``sik``, ``sik-multipoint``, ``xbee``): ``oceano link --radio R
---gcs-side serial-pty --boats-side serial-pty`` makes two ptys, the GCS opens one as
+profile (``transparent``, ``sik``, ``sik-multipoint``, ``xbee``): ``oceano link --radio R --gcs-side
+serial-pty --boats-side serial-pty`` makes two ptys, the GCS opens one as
 ``serial:/dev/pts/N:57600`` (``xbee:PATH:57600`` on the XBee, speaking API frames to the radio) and
 ``oceano sim --boats 3`` the other, as they would USB radios, and the boats complete their missions.
 The GCS's pty, unplugged and plugged in again mid-mission (``oceano link`` on SIGUSR1), is reopened
-and the fleet heard again within 3 s of link time. On SiK the radio injected RADIO_STATUS after the
-heartbeats it forwarded (the boats' too: they beat for it under the plan), neither buffer
-overflowed, and the link dropped for 6 s (``--outage``, every 20 s of link time, so that whenever
-the processes came up each boat's mission spans one) comes back with every boat heard and its
-mission going on within 3 cycles. A GCS told its radio is a SiK (``--radio-profile sik``) plans by
-the radio's TDM and its one boat (one boat per pair) finishes its mission. Times are judged in link
-time (the relay's ``started_unix`` and
-the GCS's tlog), never by the test's own clock."""
+and the fleet heard again within 3 s (wall: a hand on a plug). On SiK the radio injected
+RADIO_STATUS after the heartbeats it forwarded (the boats' too: they beat for it under the plan),
+neither buffer overflowed, and the link dropped for 6 s (``--outage``, every 20 s of link time, so
+that whenever the processes came up each boat's mission spans one) comes back with every boat heard
+and its mission going on within 3 cycles. A GCS told its radio is a SiK (``--radio-profile sik``)
+plans by the radio's TDM and its one boat (one boat per pair) finishes its mission. The four
+profiles' runs are one module fixture, two at a time (they mostly wait), each judged by its
+profile's test. The outages are judged in link time (the relay's ``started_unix`` and the GCS's
+tlog), never by the test's own clock."""
 
 from __future__ import annotations
 
@@ -43,7 +44,9 @@ from tests.procs import (
     wait_until_async,
 )
 
-pytestmark = pytest.mark.e2e
+#: (the module fixture runs in the first test's setup: four runs, two at a time, each up to ~5 min
+#: before its own waits give up)
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(900)]
 
 SPEED = 2.0  # 3 boats at 5 Hz on a loaded 2-core machine: see tests/e2e/test_restart_quiet.py
 BOATS = (1, 2, 3)
@@ -53,7 +56,8 @@ CYCLE_S = 1.0  # the link plan's cycle (the GCS's default)
 #: buffer filled in the outage and the boat's flow control thins it), and one more for its
 #: delivery (the radio's TDM turn and its buffer ahead of the frame, or its slot moved as it was
 #: found again).
-#: Measured: 0.07-2.58 s (a frame at 2.58 s 2 of 15 outage recoveries in the first runs).
+#: Measured: 0.04-2.58 s over 31 recoveries (runs of this file and of main's one-outage test,
+#: load 1.5-7.7), 2 of them over 2 s (the old bound, 2 cycles: a flake of its own) and 1.89 s.
 BACK_CYCLES = MAX_CYCLES_A_FRAME + 1
 #: SiK: the link drops both ways for OUTAGE_S every OUTAGE_EVERY_S of link time from OUTAGE_EVERY_S
 #: on. One outage at a fixed time was luck: a loaded machine started the GCS and the boats ~40 s of
