@@ -19,6 +19,9 @@ from __future__ import annotations
 
 import pytest
 
+#: The fleet kernel compiled once, before the workers and the e2e processes import it.
+pytest_plugins = ["tests._numba_warm"]
+
 #: Modules (file stems) of the sped-up group; every other e2e module is in a wall-clock group.
 SPED_UP = frozenset(
     {
