@@ -190,6 +190,7 @@ class SimFleet:
         # Each boat's echosounder over the seabed (simulator.sounder), with its full-rate log in
         # the file ``sounding_log(sysid)`` opens (the owner's: this module opens nothing).
         self.sounders: list[BoatSounder] = []
+        self._unsounded: list[tuple] = []  # ticks stepped, not yet sounded (step(sound=False))
         if sonar is not None and seabed is not None:
             self.sounders = [
                 BoatSounder(
@@ -260,50 +261,82 @@ class SimFleet:
             float(nav.omega[i]),
         )
 
-    def step(self) -> None:
+    def step(self, sound: bool = True) -> None:
         """One control tick of the physics; every core observes its boat (and its sounder pings
-        the seabed: its closed cells go to the core's depth frames)."""
+        the seabed: its closed cells go to the core's depth frames). ``sound`` False keeps the
+        tick's poses for :meth:`sound_pending` instead: the sonar is the heavy part of a tick
+        (the multibeam's rays over the seabed), and a paced loop sends its frames before it."""
         t0, true = self.fleet.t_s, self.fleet.x.copy()
         readings = self.fleet.step()
         for i, core in enumerate(self.cores):
             core.observe(readings.reading(i), self._state(i))
         if self.sounders:
-            self._sound(t0, true)
+            nav = self.fleet.nav
+            tick = (
+                t0,
+                self.fleet.t_s,
+                true,
+                np.array(nav.position, float),
+                np.array(nav.velocity, float),
+                np.array(nav.theta, float),
+                np.sqrt(np.maximum(np.asarray(nav.P)[:, 0, 0], 0.0)),
+            )
+            self._unsounded.append(tick)
+            if sound:
+                self.sound_pending()
 
-    def _sound(self, t0_s: float, true: np.ndarray) -> None:
-        nav, t1 = self.fleet.nav, self.fleet.t_s
+    def sound_pending(self) -> None:
+        """Ping the seabed for the ticks stepped without (:meth:`step`), in their order."""
+        ticks, self._unsounded = self._unsounded, []
+        for tick in ticks:
+            self._sound(*tick)
+
+    def _sound(
+        self,
+        t0_s: float,
+        t1_s: float,
+        true: np.ndarray,
+        pos: np.ndarray,
+        vel: np.ndarray,
+        theta: np.ndarray,
+        sigma_m: np.ndarray,
+    ) -> None:
+        """Every switched-on boat's sounder over the tick ``[t0_s, t1_s)``: ``true`` the true
+        states at its start, the rest the navigation estimate at its end (local ENU: m, m/s,
+        rad)."""
         for i, (core, sounder) in enumerate(zip(self.cores, self.sounders)):
             if not self.on(i, t0_s):
                 continue
             x, y, v, th, om = (float(a) for a in true[i])
             report = sounder.step(
                 t0_s,
-                t1,
+                t1_s,
                 (x, y, v * np.cos(th), v * np.sin(th), th, om),
                 (
-                    float(nav.position[i, 0]),
-                    float(nav.position[i, 1]),
-                    float(nav.velocity[i, 0]),
-                    float(nav.velocity[i, 1]),
-                    float(nav.theta[i]),
+                    float(pos[i, 0]),
+                    float(pos[i, 1]),
+                    float(vel[i, 0]),
+                    float(vel[i, 1]),
+                    float(theta[i]),
                 ),
                 core.boot_s,
-                float(np.sqrt(max(nav.P[i, 0, 0], 0.0))),
+                float(sigma_m[i]),
             )
             if report is not None:
-                core.queue_depth(report, t1)
+                core.queue_depth(report, t1_s)
 
     def finish_soundings(self) -> None:
         """The run's end: every boat's open cells closed and queued, its log flushed."""
+        self.sound_pending()
         for core, sounder in zip(self.cores, self.sounders):
             report = sounder.finish(self.fleet.t_s, core.boot_s)
             if report is not None:
                 core.queue_depth(report, self.fleet.t_s)
 
-    def advance_to(self, t_s: float) -> None:
-        """Step the physics until its time reaches ``t_s``."""
+    def advance_to(self, t_s: float, sound: bool = True) -> None:
+        """Step the physics until its time reaches ``t_s`` (``sound``: see :meth:`step`)."""
         while self.fleet.t_s < t_s - 1e-9:
-            self.step()
+            self.step(sound)
 
     def truth(self, i: int) -> BoatLog:
         """Truth log of boat ``i`` (physics frame)."""
@@ -387,8 +420,27 @@ class BoatLink(Protocol):
     def ready(self) -> bool:
         """False while nobody can be sent to (a listening link that has heard no peer yet)."""
 
-    def send(self, data: bytes) -> object:
-        """Send one frame (a datagram, or bytes on a stream)."""
+    def send(self, data: bytes, at_s: float) -> object:
+        """Send one frame (a datagram, or bytes on a stream) that the boat's transmitter meant to
+        start at ``at_s`` (simulated s; before now when the loop came late: a link that stamps
+        its datagrams says so, see :mod:`simulator.radio_relay`)."""
+
+
+#: Most polls of one core in one turn of :func:`drive` while it catches up.
+MAX_CATCH_UP_POLLS = 32
+
+
+def _catch_up(core: VehicleCore, t_s: float, now_s: float, horizon_s: float) -> list:
+    """Poll ``core`` from ``t_s`` (when it asked to be woken) up to ``now_s``: each frame with
+    the time its transmitter gave it (``(t, frame)``), as if the loop had come on time."""
+    out = []
+    for _ in range(MAX_CATCH_UP_POLLS):
+        out += [(t_s, f) for f in core.poll(t_s, horizon_s=horizon_s)]
+        if t_s >= now_s:
+            break
+        nxt = core.next_wakeup_s(t_s)
+        t_s = now_s if not nxt > t_s else min(nxt, now_s)
+    return out
 
 
 async def drive(
@@ -402,6 +454,13 @@ async def drive(
 ) -> None:
     """Run ``sim`` over opened ``links`` (one per boat, in the order of ``sim.cores``) until
     ``stop`` is set (or ``duration_s`` of simulated time).
+
+    A turn steps the physics to now, then polls every core and sends, and only then pings the
+    seabed for the ticks just stepped (:meth:`SimFleet.sound_pending`): the sonar is the heavy
+    part of a step, and a frame must not wait behind it. A core is polled from the time it asked
+    to be woken at (:meth:`VehicleCore.next_wakeup_s`), catching up to now: when the loop came
+    late, each frame leaves with the time its slot gave it (``link.send(frame, at_s)``), and the
+    turn's frames go out in that order whichever boat they are from.
 
     Parameters
     ----------
@@ -421,18 +480,25 @@ async def drive(
     # more precisely than the event loop's timers, and a sped-up clock must still fill
     # the channel. Kept small, since an early frame may start before its slot.
     horizon_wall_s = 0.001
+    due: list[float | None] = [None] * len(sim.cores)  # when each core asked to be polled
     while not stop.is_set():
         now = clock.now()
         if t_end is not None and now >= t_end:
             break
-        sim.advance_to(now)
+        sim.advance_to(now, sound=False)
         wake = sim.t_s
-        for core, link in zip(sim.cores, links):
+        sends: list[tuple[float, int, bytes, BoatLink]] = []
+        for k, (core, link) in enumerate(zip(sim.cores, links)):
             if not link.ready:
                 continue  # nobody to talk to yet: keep the frames queued
-            for frame in core.poll(now, horizon_s=horizon_wall_s * clock.speed):
-                link.send(frame)
-            wake = min(wake, core.next_wakeup_s(now))
+            t0 = now if due[k] is None else min(due[k], now)  # due >= the last turn's now
+            for t, frame in _catch_up(core, t0, now, horizon_wall_s * clock.speed):
+                sends.append((t, len(sends), frame, link))
+            due[k] = core.next_wakeup_s(now)
+            wake = min(wake, due[k])
+        for t, _, frame, link in sorted(sends, key=lambda s: (s[0], s[1])):
+            link.send(frame, t)
+        sim.sound_pending()
         delay = min(max(clock.wall_delay_s(wake), 0.0005), max_wait_wall_s)
         try:
             await asyncio.wait_for(stop.wait(), delay)
@@ -440,4 +506,4 @@ async def drive(
             pass
 
 
-__all__ = ["BoatLink", "SimFleet", "drive", "mission_complete"]
+__all__ = ["MAX_CATCH_UP_POLLS", "BoatLink", "SimFleet", "drive", "mission_complete"]

@@ -21,6 +21,12 @@ seed makes the random part reproducible. ``--speed X`` emulates the airtime X ti
 baud times X, the latency over X) for boats and a GCS that run X times faster than the wall
 clock. ``--outage START:DURATION[,...]`` drops everything on the air both ways in those windows of
 link time (simulated seconds since the relay started): a boat's link that drops and returns.
+``--stamps`` reads the stamps a sender may put in front of a datagram (``oceano sim
+--link-stamps``: the time it meant to send, on CLOCK_MONOTONIC): such a burst goes on the air at
+that time, believed up to ``--stamp-bound`` ms of wall time before its arrival, and every burst is
+held as long so that a late one can still take its place (deliveries come that much later; to a
+peer that stamps they are stamped with the time the radio delivered them); plain datagrams are
+timed at arrival (a stock boat, a real GCS), and ``stamps`` in the statistics counts them.
 Statistics are printed at exit (in simulated seconds; the outages as ``outages_s`` and the frames
 they took as ``dropped_outage``), and written as JSON with ``--stats-json``.
 """
@@ -167,6 +173,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "simulated seconds since the relay started, as its statistics), one window or many, "
         "e.g. 40:8 or 30:5,90:10 (a boat behind an island, then back)",
     )
+    parser.add_argument(
+        "--stamps",
+        action="store_true",
+        help="time a stamped datagram (oceano sim --link-stamps) by its sender's stamp, not its "
+        "arrival; plain datagrams as before",
+    )
+    parser.add_argument(
+        "--stamp-bound",
+        type=float,
+        default=20.0,
+        metavar="MS",
+        help="with --stamps: how far before its arrival a stamp is believed, and how long every "
+        "burst is held (ms of wall time, default 20)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument(
         "--duration",
@@ -239,6 +259,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         if not (args.speed > 0 and math.isfinite(args.speed)):
             raise ValueError(f"--speed {args.speed!r}: must be a finite number > 0")
+        if not (0 <= args.stamp_bound <= 1000):
+            raise ValueError(f"--stamp-bound {args.stamp_bound!r}: need 0..1000 ms")
         params = RadioParams(
             baud=args.baud * args.speed,
             loss_p=args.loss,
@@ -325,6 +347,7 @@ def run(args: argparse.Namespace) -> int:
             on_ready=ready,
             radio=radio,
             replug=replug,
+            stamp_bound_s=args.stamp_bound / 1e3 if args.stamps else None,
         )
         return core, time.monotonic() - t0
 

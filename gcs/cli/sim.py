@@ -67,6 +67,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="X",
         help="simulated seconds per wall second (default 1 = real time)",
     )
+    parser.add_argument(
+        "--link-stamps",
+        action="store_true",
+        help="stamp each datagram with the time the boat's slot meant it to leave, and time "
+        "received ones by the relay's stamps (a UDP link to `oceano link --stamps`)",
+    )
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument(
         "--mission",
@@ -321,6 +327,8 @@ def run(args: argparse.Namespace) -> int:
             origin = (mission or load_mission(bundled_mission_path())).origin
         if not args.speed > 0:
             raise ValueError(f"--speed {args.speed!r}: must be > 0")
+        if args.link_stamps and args.gcs.startswith("serial"):
+            raise ValueError("--link-stamps: a serial link carries a byte stream, no datagrams")
         if args.no_truth and (args.truth_out or args.plot):
             raise ValueError("--no-truth: the true tracks --truth-out and --plot need are not kept")
         gcs_timeout = args.gcs_timeout
@@ -398,6 +406,7 @@ def run(args: argparse.Namespace) -> int:
             stop,
             duration_s=args.duration,
             on_ready=ready,
+            link_stamps=args.link_stamps,
         )
 
     try:

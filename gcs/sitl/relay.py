@@ -12,7 +12,10 @@ radio; ``serial-pty:PATH`` also puts a symlink at ``PATH`` to it (a stable name,
 ``/dev/serial/by-id``), which also lets it be unplugged and plugged in again (``replug``). A pty
 side's reads are bursts as datagrams are; what the relay writes
 while nobody holds the slave open waits in the pty (a few kB) and beyond that is dropped and
-counted (``pty_dropped``), as a radio's serial output is.
+counted (``pty_dropped``), as a radio's serial output is. With ``stamp_bound_s`` the relay reads
+the senders' stamps (:class:`simulator.radio_relay.StampPolicy`; ``oceano link --stamps``): the
+stamps and the relay's clock are both CLOCK_MONOTONIC (:func:`time.monotonic`), the policy's epoch
+the relay's time 0.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from gcs.link.pty import PtyPair, open_pty
 from gcs.link.urls import LinkUrl, LinkUrlError, parse_url
 from simulator.errors import RelayError
 from simulator.radio import BOATS, GCS, RadioChannel, RadioModel, RadioParams
-from simulator.radio_relay import Address, RelayCore
+from simulator.radio_relay import Address, RelayCore, StampPolicy
 
 PTY = "serial-pty"
 
@@ -147,6 +150,7 @@ async def serve(
     wall: Callable[[], float] = time.monotonic,
     radio: RadioModel | None = None,
     replug: asyncio.Event | None = None,
+    stamp_bound_s: float | None = None,
 ) -> RelayCore:
     """Run the relay until ``stop`` is set; return the core (its channel holds the stats).
 
@@ -171,15 +175,20 @@ async def serve(
         Each time it is set, every pty side linked at a PATH is unplugged and plugged in again
         (a new pty, the same PATH; ``oceano link`` sets it on SIGUSR1), and the event cleared:
         what a USB radio pulled out and put back does to the process that has it open.
+    stamp_bound_s : float, optional
+        Read the senders' stamps, believed up to this many wall seconds before arrival (every
+        burst is then held as long); None: every datagram timed at arrival. ``wall`` must then
+        be CLOCK_MONOTONIC, the senders' clock.
     """
     ep_b, ep_g = Endpoint.parse(boats_side), Endpoint.parse(gcs_side)
+    t0 = wall()
     core = RelayCore(
         RadioChannel(params, seed) if radio is None else radio,
         gcs_peer=(ep_g.host, ep_g.port) if ep_g.scheme == "udpout" else None,
         boats_peer=(ep_b.host, ep_b.port) if ep_b.scheme == "udpout" else None,
+        stamps=None if stamp_bound_s is None else StampPolicy(t0, stamp_bound_s),
     )
     loop = asyncio.get_running_loop()
-    t0 = wall()
     wake = asyncio.Event()
 
     def on_datagram(side: str, addr: Address, data: bytes) -> None:

@@ -5,17 +5,29 @@
 ``udpin:HOST:PORT``: boat ``k`` listens on ``PORT + k``; ``serial:DEV:BAUD``: all boats
 share the port, as boats share a radio modem), hands what arrives to the boats' cores and
 lets :func:`simulator.fleet.drive` pace the fleet on a :class:`~simulator.clock.PacedClock`.
+
+With ``link_stamps`` (``oceano sim --link-stamps``, for a relay run with ``oceano link --stamps``)
+every datagram a boat sends is stamped with the time its transmitter meant it to start
+(:func:`simulator.radio_relay.stamp_datagram`: its simulated time on the PacedClock mapped to
+CLOCK_MONOTONIC), and a stamped datagram that arrives is handed to the boat's core at the time it
+says the radio delivered it, believed up to ``stamp_bound_wall_s`` before now (the relay holds
+what it delivers, and this loop may read it late, behind a physics step): the boat's slot phase
+comes from when the beacon reached its radio, not from when this process got round to reading it.
+Plain datagrams are timed at arrival. A serial link carries a byte stream: no stamps on it.
 """
 
 from __future__ import annotations
 
 import asyncio
+import time
 from collections.abc import Callable
 
 from gcs.link.transports import Link, SerialLink, open_link
 from gcs.link.urls import parse_url
 from simulator.clock import PacedClock
+from simulator.errors import RelayError, SimulatorParameterError
 from simulator.fleet import SimFleet, drive
+from simulator.radio_relay import read_stamp, stamp_datagram
 from simulator.vehicle import VehicleCore
 
 
@@ -28,18 +40,46 @@ def _link_urls(gcs_url: str, n: int) -> list[str]:
     return [str(u)]
 
 
+class _Stamps:
+    """Simulated time on the PacedClock to and from CLOCK_MONOTONIC, for the stamps."""
+
+    def __init__(self, clock: PacedClock, bound_wall_s: float) -> None:
+        self.clock = clock
+        self.bound_wall_s = bound_wall_s
+        self.refused = 0
+
+    def wall_of(self, t_s: float) -> float:
+        return time.monotonic() - (self.clock.now() - t_s) / self.clock.speed
+
+    def received(self, data: bytes) -> tuple[float, bytes] | None:
+        """``(simulated time, burst)`` of what arrived; None for a malformed stamp (counted)."""
+        now = self.clock.now()
+        try:
+            at, burst = read_stamp(data)
+        except RelayError:
+            self.refused += 1
+            return None
+        if at is None:
+            return now, burst
+        ago_wall_s = min(max(time.monotonic() - at, 0.0), self.bound_wall_s)
+        return now - ago_wall_s * self.clock.speed, burst
+
+
 class _BoatLink:
     """An open link as the fleet sees it (:class:`simulator.fleet.BoatLink`)."""
 
-    def __init__(self, link: Link) -> None:
+    def __init__(self, link: Link, stamps: _Stamps | None = None) -> None:
         self.link = link
+        self.stamps = stamps
 
     @property
     def ready(self) -> bool:
         # A listening link answers whoever sent last: until somebody has, there is nobody.
         return not (self.link.url.scheme == "udpin" and self.link.last_peer is None)
 
-    def send(self, data: bytes) -> bool:
+    def send(self, data: bytes, at_s: float) -> bool:
+        if self.stamps is not None:
+            data = stamp_datagram(data, self.stamps.wall_of(at_s))
         return self.link.send(data)
 
 
@@ -52,6 +92,8 @@ async def serve(
     duration_s: float | None = None,
     on_ready: Callable[[list[tuple[str, object]]], None] | None = None,
     max_wait_wall_s: float = 0.01,
+    link_stamps: bool = False,
+    stamp_bound_wall_s: float = 0.05,
 ) -> None:
     """Run ``sim`` against a GCS until ``stop`` is set (or ``duration_s`` of simulated time).
 
@@ -69,6 +111,12 @@ async def serve(
         Called with ``[(url, local address), ...]`` once the links are open.
     max_wait_wall_s : float
         Longest wall-clock pause between two turns of the loop.
+    link_stamps : bool
+        Stamp what the boats send and read the stamps of what they receive (UDP links only; see
+        the module docstring).
+    stamp_bound_wall_s : float
+        How far before now a received stamp is believed (wall s): the relay's hold
+        (``oceano link --stamp-bound``) and this loop's own lateness.
 
     Raises
     ------
@@ -76,14 +124,20 @@ async def serve(
         When a link cannot be opened.
     """
     urls = _link_urls(gcs_url, len(sim.cores))
+    stamps = _Stamps(clock, stamp_bound_wall_s) if link_stamps else None
+    if stamps is not None and parse_url(gcs_url).scheme not in ("udpin", "udpout"):
+        raise SimulatorParameterError(
+            f"link stamps on {gcs_url!r}: only a UDP link carries datagrams to stamp"
+        )
     links: list[Link] = []
     try:
         if len(urls) == 1 and len(sim.cores) > 1:
 
             def on_shared(data: bytes, addr: object) -> None:
-                now = clock.now()
-                for core in sim.cores:
-                    core.receive(data, now)
+                got = (clock.now(), data) if stamps is None else stamps.received(data)
+                if got is not None:
+                    for core in sim.cores:
+                        core.receive(got[1], got[0])
 
             link = await open_link(urls[0], on_shared)
             links = [link] * len(sim.cores)
@@ -91,7 +145,9 @@ async def serve(
             for core, url in zip(sim.cores, urls):
 
                 def on_data(data: bytes, addr: object, core: VehicleCore = core) -> None:
-                    core.receive(data, clock.now())
+                    got = (clock.now(), data) if stamps is None else stamps.received(data)
+                    if got is not None:
+                        core.receive(got[1], got[0])
 
                 links.append(await open_link(url, on_data))
         if on_ready is not None:
@@ -103,7 +159,7 @@ async def serve(
             on_ready(ready)
         await drive(
             sim,
-            [_BoatLink(link) for link in links],
+            [_BoatLink(link, stamps) for link in links],
             clock,
             stop,
             duration_s=duration_s,
