@@ -285,11 +285,12 @@ class SimFleet:
             if sound:
                 self.sound_pending()
 
-    def sound_pending(self) -> None:
-        """Ping the seabed for the ticks stepped without (:meth:`step`), in their order."""
+    def sound_pending(self, between: Callable[[], object] | None = None) -> None:
+        """Ping the seabed for the ticks stepped without (:meth:`step`), in their order;
+        ``between()`` is called after each boat's sounder (a paced loop sends what fell due)."""
         ticks, self._unsounded = self._unsounded, []
         for tick in ticks:
-            self._sound(*tick)
+            self._sound(*tick, between=between)
 
     def _sound(
         self,
@@ -300,6 +301,7 @@ class SimFleet:
         vel: np.ndarray,
         theta: np.ndarray,
         sigma_m: np.ndarray,
+        between: Callable[[], object] | None = None,
     ) -> None:
         """Every switched-on boat's sounder over the tick ``[t0_s, t1_s)``: ``true`` the true
         states at its start, the rest the navigation estimate at its end (local ENU: m, m/s,
@@ -324,6 +326,8 @@ class SimFleet:
             )
             if report is not None:
                 core.queue_depth(report, t1_s)
+            if between is not None:
+                between()
 
     def finish_soundings(self) -> None:
         """The run's end: every boat's open cells closed and queued, its log flushed."""
@@ -457,7 +461,8 @@ async def drive(
 
     A turn steps the physics to now, then polls every core and sends, and only then pings the
     seabed for the ticks just stepped (:meth:`SimFleet.sound_pending`): the sonar is the heavy
-    part of a step, and a frame must not wait behind it. A core is polled from the time it asked
+    part of a step, and a frame must not wait behind it; the cores that fall due while it runs
+    are polled and sent between its boats. A core is polled from the time it asked
     to be woken at (:meth:`VehicleCore.next_wakeup_s`), catching up to now: when the loop came
     late, each frame leaves with the time its slot gave it (``link.send(frame, at_s)``), and the
     turn's frames go out in that order whichever boat they are from.
@@ -481,24 +486,34 @@ async def drive(
     # the channel. Kept small, since an early frame may start before its slot.
     horizon_wall_s = 0.001
     due: list[float | None] = [None] * len(sim.cores)  # when each core asked to be polled
+
+    def send(now: float, only_due: bool) -> None:
+        """Poll the cores (``only_due``: those whose due time has come) and send, in time order."""
+        sends: list[tuple[float, int, bytes, BoatLink]] = []
+        for k, (core, link) in enumerate(zip(sim.cores, links)):
+            if not link.ready or (only_due and (due[k] is None or due[k] > now)):
+                continue  # nobody to talk to yet (keep the frames queued), or not yet due
+            t0 = now if due[k] is None else min(due[k], now)  # due >= the last turn's now
+            for t, frame in _catch_up(core, t0, now, horizon_wall_s * clock.speed):
+                sends.append((t, len(sends), frame, link))
+            due[k] = core.next_wakeup_s(now)
+        for t, _, frame, link in sorted(sends, key=lambda s: (s[0], s[1])):
+            link.send(frame, t)
+
+    def send_due() -> None:
+        now = clock.now()
+        if any(d is not None and d <= now for d in due):
+            send(now, only_due=True)
+
     while not stop.is_set():
         now = clock.now()
         if t_end is not None and now >= t_end:
             break
         sim.advance_to(now, sound=False)
-        wake = sim.t_s
-        sends: list[tuple[float, int, bytes, BoatLink]] = []
-        for k, (core, link) in enumerate(zip(sim.cores, links)):
-            if not link.ready:
-                continue  # nobody to talk to yet: keep the frames queued
-            t0 = now if due[k] is None else min(due[k], now)  # due >= the last turn's now
-            for t, frame in _catch_up(core, t0, now, horizon_wall_s * clock.speed):
-                sends.append((t, len(sends), frame, link))
-            due[k] = core.next_wakeup_s(now)
-            wake = min(wake, due[k])
-        for t, _, frame, link in sorted(sends, key=lambda s: (s[0], s[1])):
-            link.send(frame, t)
-        sim.sound_pending()
+        send(now, only_due=False)
+        # The sonar after the sends, and what falls due while it runs sent between its boats.
+        sim.sound_pending(between=send_due)
+        wake = min([sim.t_s] + [d for k, d in enumerate(due) if d is not None and links[k].ready])
         delay = min(max(clock.wall_delay_s(wake), 0.0005), max_wait_wall_s)
         try:
             await asyncio.wait_for(stop.wait(), delay)
