@@ -438,7 +438,9 @@ def _catch_up(core: VehicleCore, t_s: float, now_s: float, horizon_s: float) -> 
     """Poll ``core`` from ``t_s`` (when it asked to be woken) up to ``now_s``: each frame with
     the time its transmitter gave it (``(t, frame)``), as if the loop had come on time."""
     out = []
-    for _ in range(MAX_CATCH_UP_POLLS):
+    for k in range(MAX_CATCH_UP_POLLS):
+        if k == MAX_CATCH_UP_POLLS - 1:
+            t_s = now_s  # out of polls: the rest leaves at now, as without catching up
         out += [(t_s, f) for f in core.poll(t_s, horizon_s=horizon_s)]
         if t_s >= now_s:
             break

@@ -93,7 +93,7 @@ async def serve(
     on_ready: Callable[[list[tuple[str, object]]], None] | None = None,
     max_wait_wall_s: float = 0.01,
     link_stamps: bool = False,
-    stamp_bound_wall_s: float = 0.05,
+    stamp_bound_wall_s: float = 0.25,
 ) -> None:
     """Run ``sim`` against a GCS until ``stop`` is set (or ``duration_s`` of simulated time).
 
