@@ -430,8 +430,10 @@ class BoatLink(Protocol):
         its datagrams says so, see :mod:`simulator.radio_relay`)."""
 
 
-#: Most polls of one core in one turn of :func:`drive` while it catches up.
-MAX_CATCH_UP_POLLS = 32
+#: Most polls of one core in one turn of :func:`drive` while it catches up: a loop that is
+#: behind must not spend more on catching up than the turn it is late by (it would only fall
+#: further behind).
+MAX_CATCH_UP_POLLS = 8
 
 
 def _catch_up(core: VehicleCore, t_s: float, now_s: float, horizon_s: float) -> list:
@@ -457,6 +459,7 @@ async def drive(
     *,
     duration_s: float | None = None,
     max_wait_wall_s: float = 0.01,
+    catch_up_wall_s: float = 0.0,
 ) -> None:
     """Run ``sim`` over opened ``links`` (one per boat, in the order of ``sim.cores``) until
     ``stop`` is set (or ``duration_s`` of simulated time).
@@ -464,10 +467,11 @@ async def drive(
     A turn steps the physics to now, then polls every core and sends, and only then pings the
     seabed for the ticks just stepped (:meth:`SimFleet.sound_pending`): the sonar is the heavy
     part of a step, and a frame must not wait behind it; the cores that fall due while it runs
-    are polled and sent between its boats. A core is polled from the time it asked
-    to be woken at (:meth:`VehicleCore.next_wakeup_s`), catching up to now: when the loop came
-    late, each frame leaves with the time its slot gave it (``link.send(frame, at_s)``), and the
-    turn's frames go out in that order whichever boat they are from.
+    are polled and sent between its boats. With ``catch_up_wall_s`` a core is polled from the
+    time it asked to be woken at (:meth:`VehicleCore.next_wakeup_s`), at most that long ago,
+    catching up to now: when the loop came late, each frame leaves with the time its slot gave it
+    (``link.send(frame, at_s)``), and the turn's frames go out in that order whichever boat they
+    are from; without, every frame leaves at now.
 
     Parameters
     ----------
@@ -481,6 +485,9 @@ async def drive(
         Stop when the clock reaches ``clock.now() + duration_s`` at the start.
     max_wait_wall_s : float
         Longest wall-clock pause between two turns of the loop.
+    catch_up_wall_s : float
+        How far back (wall s) a late turn polls from: a link that stamps its datagrams is
+        believed that far (the relay's bound, ``oceano link --stamp-bound``); 0: poll at now.
     """
     t_end = None if duration_s is None else clock.now() + duration_s
     # Frames may leave this much (wall time) before they are due: the loop cannot wake
@@ -488,6 +495,7 @@ async def drive(
     # the channel. Kept small, since an early frame may start before its slot.
     horizon_wall_s = 0.001
     due: list[float | None] = [None] * len(sim.cores)  # when each core asked to be polled
+    catch_up_s = catch_up_wall_s * clock.speed
 
     def send(now: float, only_due: bool) -> None:
         """Poll the cores (``only_due``: those whose due time has come) and send, in time order."""
@@ -495,7 +503,8 @@ async def drive(
         for k, (core, link) in enumerate(zip(sim.cores, links)):
             if not link.ready or (only_due and (due[k] is None or due[k] > now)):
                 continue  # nobody to talk to yet (keep the frames queued), or not yet due
-            t0 = now if due[k] is None else min(due[k], now)  # due >= the last turn's now
+            # due >= the last turn's now: a core's polls never go back in time
+            t0 = now if due[k] is None else min(max(due[k], now - catch_up_s), now)
             for t, frame in _catch_up(core, t0, now, horizon_wall_s * clock.speed):
                 sends.append((t, len(sends), frame, link))
             due[k] = core.next_wakeup_s(now)

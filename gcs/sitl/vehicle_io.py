@@ -94,6 +94,7 @@ async def serve(
     max_wait_wall_s: float = 0.01,
     link_stamps: bool = False,
     stamp_bound_wall_s: float = 0.25,
+    catch_up_wall_s: float = 0.02,
 ) -> None:
     """Run ``sim`` against a GCS until ``stop`` is set (or ``duration_s`` of simulated time).
 
@@ -117,6 +118,10 @@ async def serve(
     stamp_bound_wall_s : float
         How far before now a received stamp is believed (wall s): the relay's hold
         (``oceano link --stamp-bound``) and this loop's own lateness.
+    catch_up_wall_s : float
+        With ``link_stamps``: how far back a late turn polls the boats from, for the stamps (wall
+        s; the relay's default bound: it believes no stamp older)
+        (:func:`simulator.fleet.drive`).
 
     Raises
     ------
@@ -164,6 +169,7 @@ async def serve(
             stop,
             duration_s=duration_s,
             max_wait_wall_s=max_wait_wall_s,
+            catch_up_wall_s=catch_up_wall_s if stamps is not None else 0.0,
         )
     finally:
         for link in dict.fromkeys(links):

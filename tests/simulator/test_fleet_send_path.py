@@ -52,27 +52,38 @@ def test_the_sonar_after_the_sends_sounds_as_with_the_physics() -> None:
     assert log_deferred == log_inline and len(log_inline) > 10_000  # the same full-rate log
 
 
+LATE_TURN_S = 5.4  # 0.4 s late: 40 ms of wall time at 10x
+
+
 def _frames(late: bool) -> list[tuple[float, bytes]]:
-    """Boat 1's frames from 5 s to 6.5 s: polled whenever its core asks (``late`` False), or in
-    one late turn at 6.5 s from the 5 s it asked for."""
+    """Boat 1's frames from 5 s to LATE_TURN_S: polled whenever its core asks (``late`` False),
+    or in one late turn at LATE_TURN_S from the 5 s it asked for."""
     fleet = SimFleet(1, ORIGIN, seed=1)
     fleet.advance_to(5.0)
     core = fleet.cores[0]
     if late:
-        return _catch_up(core, 5.0, 6.5, 0.0)
+        return _catch_up(core, 5.0, LATE_TURN_S, 0.0)
     out: list[tuple[float, bytes]] = []
     t = 5.0
-    while t < 6.5:
+    while t < LATE_TURN_S:
         out += [(t, frame) for frame in core.poll(t)]
         t = max(core.next_wakeup_s(t), t + 1e-3)
-    return out + [(6.5, frame) for frame in core.poll(6.5)]
+    return out + [(LATE_TURN_S, frame) for frame in core.poll(LATE_TURN_S)]
 
 
 def test_a_late_poll_catches_up_at_the_times_the_core_asked_for() -> None:
     on_time, late = _frames(late=False), _frames(late=True)
     # The same frames at the same times (its HEARTBEAT, its telemetry, its random waits):
     # stamped with these, they take the air where an on-time loop would have put them.
-    assert late == on_time and len(late) >= 8
+    assert late == on_time and len(late) >= 5
     times = [t for t, _ in late]
-    assert times[0] < 5.3 and sum(t < 6.0 for t in times) >= 6  # not all at the late 6.5 s
-    assert MAX_CATCH_UP_POLLS >= 1.5 / 0.05  # 1.5 s late at the 50 ms hint: 10x, 150 ms wall
+    assert times[0] < 5.25 and sum(t < 5.35 for t in times) >= 4  # not all at the late turn
+    # A loop far behind spends no more than MAX_CATCH_UP_POLLS polls a core on catching up (its
+    # last at now): it stops within the first fraction of a second of the 55 s.
+    fleet = SimFleet(1, ORIGIN, seed=1)
+    fleet.advance_to(5.0)
+    polls = []
+    poll = fleet.cores[0].poll
+    fleet.cores[0].poll = lambda t, horizon_s=0.0: (polls.append(t), poll(t, horizon_s))[1]  # type: ignore[method-assign]
+    _catch_up(fleet.cores[0], 5.0, 60.0, 0.0)
+    assert len(polls) == MAX_CATCH_UP_POLLS and polls[-1] == 60.0 and polls[-2] < 6.0, polls
