@@ -94,7 +94,7 @@ async def serve(
     max_wait_wall_s: float = 0.01,
     link_stamps: bool = False,
     stamp_bound_wall_s: float = 0.25,
-    catch_up_wall_s: float = 0.02,
+    catch_up_wall_s: float = 0.015,
 ) -> None:
     """Run ``sim`` against a GCS until ``stop`` is set (or ``duration_s`` of simulated time).
 
@@ -120,8 +120,9 @@ async def serve(
         (``oceano link --stamp-bound``) and this loop's own lateness.
     catch_up_wall_s : float
         With ``link_stamps``: how far back a late turn polls the boats from, for the stamps (wall
-        s; the relay's default bound: it believes no stamp older)
-        (:func:`simulator.fleet.drive`).
+        s, :func:`simulator.fleet.drive`): inside the relay's default bound (20 ms: it believes no
+        older stamp), with room for the datagram's way there. Further back, a frame would be
+        clamped to the bound, off its slot, into another station's.
 
     Raises
     ------
