@@ -478,6 +478,8 @@ def exit_summary(sim) -> dict:
         "t_s": round(sim.t_s, 3),
         "boats": [
             {"sysid": c.sysid, **c.stats, "mission_complete": mission_complete(c)}
+            # why it gave its slot up ("silence", "cycle", "released") and the beacons it heard
+            | {"beacons": c.schedule.beacons, "plans_dropped": dict(c.schedule.plans_dropped)}
             | ({"sonar": sim.sounders[i].counts} if sim.sounders else {})
             for i, c in enumerate(sim.cores)
         ],
