@@ -428,9 +428,6 @@ def _run(
             str(cfg.seed),
             "--stats-json",
             str(cfg.out / "link.json"),
-            # the SITL boats stamp their datagrams (oceano sim --link-stamps): a sped-up sim
-            # process's late turn no longer puts two boats' frames on the air at once
-            "--stamps",
         ],
     )
     if cfg.standard_boats:
@@ -515,7 +512,6 @@ def _run(
                 str(cfg.seed + 7),
                 "--duration",
                 str(cfg.duration_s),
-                "--link-stamps",
                 # its true track up to the drop (it writes it when stopped)
                 *(["--truth-out", str(cfg.out / "truth_drop.npz")] if cfg.truth else []),
                 *(_sonar_args(cfg) if cfg.sonar else []),
@@ -539,7 +535,6 @@ def _run(
             str(cfg.out / "sim_summary.json"),
             "--duration",
             str(cfg.duration_s),
-            "--link-stamps",
             *(_sonar_args(cfg) if cfg.survey and cfg.sonar else []),
         ],
     )
