@@ -89,17 +89,6 @@ def barrier(session: zenoh.Session, fleet: str) -> None:
     list(session.get(f"oceano/{fleet}/vessel/*/link", timeout=WAIT_S))
 
 
-@pytest.fixture
-def endpoint() -> str:
-    return free_endpoint()
-
-
-@pytest.fixture
-def bus(endpoint: str) -> Iterator[FleetBus]:
-    with FleetBus(BusConfig(fleet="test", listen=(endpoint,))) as b:
-        yield b
-
-
 def decoded(sample: zenoh.Sample) -> dict:
     return json.loads(sample.payload.to_bytes())
 

@@ -9,29 +9,15 @@ declares. Against a real zenoh router on 127.0.0.1 (tests/gcs/test_bus.py's help
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
-import pytest
 import zenoh
 
-from gcs.bus import BusConfig, FleetBus
+from gcs.bus import FleetBus
 from gcs.bus.session import RESERVE_MAX_KEYS
 from gcs.core import Alive
 from gcs.service.publisher import SETTLES_PER_STEP, FleetPublisher
 from gcs.service.states import StatesWriter
 from gcs.service.stats import ServiceStats
-from tests.gcs.test_bus import Collector, barrier, client, decoded, free_endpoint
-
-
-@pytest.fixture
-def endpoint() -> str:
-    return free_endpoint()
-
-
-@pytest.fixture
-def bus(endpoint: str) -> Iterator[FleetBus]:
-    with FleetBus(BusConfig(fleet="test", listen=(endpoint,))) as b:
-        yield b
+from tests.gcs.test_bus import Collector, barrier, client, decoded
 
 
 def test_reserved_keys_carry_the_first_puts_and_tokens_and_show_nothing_else(bus, endpoint):
