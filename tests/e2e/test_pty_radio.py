@@ -66,6 +66,12 @@ BACK_CYCLES = MAX_CYCLES_A_FRAME + 1
 #: every boat's mission spans at least one outage, whenever it began.
 OUTAGE_EVERY_S, OUTAGE_S = 20.0, 6.0
 OUTAGES = tuple((k * OUTAGE_EVERY_S, k * OUTAGE_EVERY_S + OUTAGE_S) for k in range(1, 12))
+#: Link time (s) after an outage's start in which the GCS may still log a frame the radio delivered
+#: before it: the GCS's tlog stamps a frame when the GCS reads it (its wall clock, mapped to link
+#: time), so a loaded GCS read late. 0.2 s held for one outage a run; with eleven a run a full
+#: suite (load ~3) logged one at 0.221 s (0.11 s wall at SPEED 2). A radio that kept delivering
+#: would be heard all through the outage's 6 s.
+OUTAGE_EDGE_S = 0.5
 
 
 def _tlog(path: Path) -> list[tuple[float, Frame]]:
@@ -289,8 +295,10 @@ def _outage_recovered(report: dict, heard_at: list[tuple[float, Frame]]) -> None
     cycles more."""
     assert report["outages_s"] == [list(w) for w in OUTAGES]
     assert report["dropped_outage"] > 0
-    for a, b in OUTAGES:  # (what left the radio before: 0.2 s)
-        assert not [t for t, _ in heard_at if a + 0.2 < t < b], f"heard in the outage at {a:g} s"
+    for a, b in OUTAGES:  # (what left the radio before it, read by the GCS: OUTAGE_EDGE_S)
+        assert not [t for t, _ in heard_at if a + OUTAGE_EDGE_S < t < b], (
+            f"heard in the outage at {a:g} s"
+        )
     steps = CoreConfig().steps
 
     def index(f: Frame) -> int | None:
