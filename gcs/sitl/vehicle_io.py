@@ -19,6 +19,7 @@ Plain datagrams are timed at arrival. A serial link carries a byte stream: no st
 from __future__ import annotations
 
 import asyncio
+import logging
 import time
 from collections.abc import Callable
 
@@ -29,6 +30,8 @@ from simulator.errors import RelayError, SimulatorParameterError
 from simulator.fleet import SimFleet, drive
 from simulator.radio_relay import read_stamp, stamp_datagram
 from simulator.vehicle import VehicleCore
+
+log = logging.getLogger("oceano.sim")
 
 
 def _link_urls(gcs_url: str, n: int) -> list[str]:
@@ -56,8 +59,10 @@ class _Stamps:
         now = self.clock.now()
         try:
             at, burst = read_stamp(data)
-        except RelayError:
+        except RelayError as exc:
             self.refused += 1
+            if self.refused == 1:  # once; the total when the run ends
+                log.warning("a received datagram refused: %s", exc)
             return None
         if at is None:
             return now, burst
@@ -131,6 +136,11 @@ async def serve(
     """
     urls = _link_urls(gcs_url, len(sim.cores))
     stamps = _Stamps(clock, stamp_bound_wall_s) if link_stamps else None
+
+    def arrived(data: bytes) -> tuple[float, bytes] | None:
+        """``(simulated time, burst)`` of a datagram (its stamp's, or now); None if refused."""
+        return (clock.now(), data) if stamps is None else stamps.received(data)
+
     if stamps is not None and parse_url(gcs_url).scheme not in ("udpin", "udpout"):
         raise SimulatorParameterError(
             f"link stamps on {gcs_url!r}: only a UDP link carries datagrams to stamp"
@@ -140,7 +150,7 @@ async def serve(
         if len(urls) == 1 and len(sim.cores) > 1:
 
             def on_shared(data: bytes, addr: object) -> None:
-                got = (clock.now(), data) if stamps is None else stamps.received(data)
+                got = arrived(data)
                 if got is not None:
                     for core in sim.cores:
                         core.receive(got[1], got[0])
@@ -151,7 +161,7 @@ async def serve(
             for core, url in zip(sim.cores, urls):
 
                 def on_data(data: bytes, addr: object, core: VehicleCore = core) -> None:
-                    got = (clock.now(), data) if stamps is None else stamps.received(data)
+                    got = arrived(data)
                     if got is not None:
                         core.receive(got[1], got[0])
 
@@ -173,6 +183,8 @@ async def serve(
             catch_up_wall_s=catch_up_wall_s if stamps is not None else 0.0,
         )
     finally:
+        if stamps is not None and stamps.refused:
+            log.warning("%d received datagrams refused (malformed stamps)", stamps.refused)
         for link in dict.fromkeys(links):
             link.close()
 
